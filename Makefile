@@ -1,0 +1,30 @@
+# Two set-up commands: `make render` and `make test`. Both bootstrap .venv.
+PYTHON ?= python3.11
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.deps-stamp
+OUT := out
+
+.PHONY: venv test render bench clean
+
+venv: $(STAMP)
+
+$(STAMP): requirements.txt pyproject.toml
+	@command -v $(PYTHON) >/dev/null || { echo "error: $(PYTHON) not found (CPython 3.11 is required)"; exit 1; }
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -r requirements.txt
+	$(PY) -m pip install --quiet --no-deps -e .
+	touch $(STAMP)
+
+test: $(STAMP)
+	$(PY) -m pytest -q
+
+render: $(STAMP)
+	$(PY) -m lightcuts_core.demo $(OUT)
+
+bench: $(STAMP)
+	$(PY) -m lightcuts_core.bench
+
+clean:
+	rm -rf $(OUT) build dist

@@ -1,0 +1,267 @@
+"""The scene model: world-space triangles, materials, a camera and three
+structure-of-arrays light groups (omni, oriented, directional).
+
+See docs/ARCHITECTURE.md for the meaning of every field. Saved as a versioned
+``.npz``; loading validates shapes, dtypes and finite values and raises a
+``SceneError`` naming the offending field.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+
+import numpy as np
+
+SCENE_FORMAT = "lightcuts-scene"
+SCENE_VERSION = 1
+
+
+class SceneError(ValueError):
+    """A scene that cannot be rendered; the message names the field."""
+
+
+# field name -> (dtype, shape pattern). "N" style letters are per-group
+# lengths that must agree within a group; integers are fixed sizes.
+_ARRAY_FIELDS = {
+    "tri_vertices": (np.float32, ("T", 3, 3)),
+    "tri_normals": (np.float32, ("T", 3, 3)),
+    "tri_material": (np.int32, ("T",)),
+    "mat_diffuse": (np.float32, ("M", 3)),
+    "mat_specular": (np.float32, ("M", 3)),
+    "mat_exponent": (np.float32, ("M",)),
+    "omni_position": (np.float32, ("No", 3)),
+    "omni_intensity": (np.float32, ("No", 3)),
+    "omni_spot_axis": (np.float32, ("No", 3)),
+    "omni_spot_cos_half": (np.float32, ("No",)),
+    "omni_spot_blend": (np.float32, ("No",)),
+    "oriented_position": (np.float32, ("Nr", 3)),
+    "oriented_normal": (np.float32, ("Nr", 3)),
+    "oriented_intensity": (np.float32, ("Nr", 3)),
+    "directional_direction": (np.float32, ("Nd", 3)),
+    "directional_irradiance": (np.float32, ("Nd", 3)),
+    "world_color": (np.float32, (3,)),
+    "camera_to_world": (np.float64, (4, 4)),
+    "camera_shift": (np.float64, (2,)),
+}
+_SCALAR_FIELDS = {
+    "camera_type": str,
+    "camera_fov": float,
+    "camera_ortho_scale": float,
+    "clip_start": float,
+    "clip_end": float,
+    "width": int,
+    "height": int,
+}
+
+
+def _empty(*shape):
+    return np.zeros(shape, np.float32)
+
+
+@dataclasses.dataclass
+class Scene:
+    """A renderable scene. Shapes: T triangles, M materials, No omni lights,
+    Nr oriented lights, Nd directional lights."""
+
+    tri_vertices: np.ndarray
+    tri_normals: np.ndarray
+    tri_material: np.ndarray
+    mat_diffuse: np.ndarray
+    mat_specular: np.ndarray
+    mat_exponent: np.ndarray
+    camera_to_world: np.ndarray
+    camera_type: str = "PERSP"
+    camera_fov: float = math.radians(39.6)
+    camera_ortho_scale: float = 6.0
+    camera_shift: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(2))
+    width: int = 320
+    height: int = 240
+    clip_start: float = 1e-3
+    clip_end: float = 1e6
+    omni_position: np.ndarray = dataclasses.field(default_factory=lambda: _empty(0, 3))
+    omni_intensity: np.ndarray = dataclasses.field(default_factory=lambda: _empty(0, 3))
+    omni_spot_axis: np.ndarray = dataclasses.field(default_factory=lambda: _empty(0, 3))
+    omni_spot_cos_half: np.ndarray = dataclasses.field(default_factory=lambda: _empty(0))
+    omni_spot_blend: np.ndarray = dataclasses.field(default_factory=lambda: _empty(0))
+    oriented_position: np.ndarray = dataclasses.field(default_factory=lambda: _empty(0, 3))
+    oriented_normal: np.ndarray = dataclasses.field(default_factory=lambda: _empty(0, 3))
+    oriented_intensity: np.ndarray = dataclasses.field(default_factory=lambda: _empty(0, 3))
+    directional_direction: np.ndarray = dataclasses.field(default_factory=lambda: _empty(0, 3))
+    directional_irradiance: np.ndarray = dataclasses.field(default_factory=lambda: _empty(0, 3))
+    world_color: np.ndarray = dataclasses.field(default_factory=lambda: _empty(3))
+    mat_names: tuple = ()
+
+    # -- convenience -------------------------------------------------------
+    @property
+    def n_omni(self) -> int:
+        return int(self.omni_position.shape[0])
+
+    @property
+    def n_oriented(self) -> int:
+        return int(self.oriented_position.shape[0])
+
+    @property
+    def n_directional(self) -> int:
+        return int(self.directional_direction.shape[0])
+
+    @property
+    def n_lights(self) -> int:
+        return self.n_omni + self.n_oriented + self.n_directional
+
+    @property
+    def n_triangles(self) -> int:
+        return int(self.tri_vertices.shape[0])
+
+    def bounds(self):
+        """(min (3,), max (3,)) of the triangles, float64."""
+        if self.n_triangles == 0:
+            return np.zeros(3), np.zeros(3)
+        v = self.tri_vertices.reshape(-1, 3)
+        return v.min(0).astype(np.float64), v.max(0).astype(np.float64)
+
+    def diagonal(self) -> float:
+        lo, hi = self.bounds()
+        return float(np.linalg.norm(hi - lo))
+
+    # -- validation --------------------------------------------------------
+    def validate(self) -> "Scene":
+        """Coerce dtypes, check shapes, finiteness and ranges. Returns self;
+        raises SceneError naming the first bad field."""
+        sizes: dict[str, tuple[int, str]] = {}
+        for name, (dtype, pattern) in _ARRAY_FIELDS.items():
+            value = getattr(self, name)
+            try:
+                arr = np.ascontiguousarray(np.asarray(value), dtype=dtype)
+            except (TypeError, ValueError) as exc:
+                raise SceneError(f"{name}: cannot be read as {np.dtype(dtype).name}: {exc}") from None
+            if arr.ndim != len(pattern):
+                raise SceneError(
+                    f"{name}: expected {len(pattern)} dimensions {_fmt(pattern)}, got shape {arr.shape}")
+            for axis, (want, got) in enumerate(zip(pattern, arr.shape)):
+                if isinstance(want, int):
+                    if got != want:
+                        raise SceneError(f"{name}: expected shape {_fmt(pattern)}, got {arr.shape}")
+                elif want in sizes and sizes[want][0] != got:
+                    raise SceneError(
+                        f"{name}: has {got} rows but {sizes[want][1]} has {sizes[want][0]}"
+                        " (mismatched arrays)")
+                else:
+                    sizes.setdefault(want, (got, name))
+            if arr.dtype.kind == "f" and not np.all(np.isfinite(arr)):
+                bad = np.argwhere(~np.isfinite(arr))[0]
+                raise SceneError(f"{name}: non-finite value (NaN or inf) at index {tuple(int(i) for i in bad)}")
+            setattr(self, name, arr)
+        for name, kind in _SCALAR_FIELDS.items():
+            value = getattr(self, name)
+            if isinstance(value, np.ndarray):
+                value = value.item()
+            try:
+                value = kind(value)
+            except (TypeError, ValueError):
+                raise SceneError(f"{name}: expected {kind.__name__}, got {value!r}") from None
+            if kind is float and not math.isfinite(value):
+                raise SceneError(f"{name}: non-finite value {value}")
+            setattr(self, name, value)
+
+        if self.n_triangles == 0:
+            raise SceneError("tri_vertices: the scene has no triangles")
+        m = self.mat_diffuse.shape[0]
+        if m == 0:
+            raise SceneError("mat_diffuse: the scene has no materials")
+        if self.tri_material.min() < 0 or self.tri_material.max() >= m:
+            raise SceneError(f"tri_material: indices must lie in [0, {m})")
+        for name in ("mat_diffuse", "mat_specular", "mat_exponent", "omni_intensity",
+                     "oriented_intensity", "directional_irradiance", "world_color"):
+            if np.any(getattr(self, name) < 0):
+                raise SceneError(f"{name}: negative values are not allowed")
+        if self.n_lights == 0:
+            raise SceneError("lights: the scene has no lights (omni, oriented and directional are all empty)")
+        for name in ("oriented_normal", "directional_direction", "omni_spot_axis"):
+            arr = getattr(self, name)
+            if arr.shape[0]:
+                length = np.linalg.norm(arr, axis=1)
+                if np.any(np.abs(length - 1) > 1e-3):
+                    i = int(np.argmax(np.abs(length - 1)))
+                    raise SceneError(f"{name}: row {i} is not a unit vector (length {length[i]:.6g})")
+        if np.any(self.omni_spot_blend < 0) or np.any(self.omni_spot_blend > 1):
+            raise SceneError("omni_spot_blend: must lie in [0, 1]")
+        if np.any(self.omni_spot_cos_half >= 1):
+            raise SceneError("omni_spot_cos_half: a spot cone needs an angle > 0 (cos_half < 1)")
+        if self.camera_type not in ("PERSP", "ORTHO"):
+            raise SceneError(f"camera_type: expected 'PERSP' or 'ORTHO', got {self.camera_type!r}")
+        if self.width <= 0 or self.height <= 0:
+            raise SceneError(f"width/height: resolution must be positive, got {self.width}x{self.height}")
+        if self.width * self.height > 16384 * 16384:
+            raise SceneError(f"width/height: resolution {self.width}x{self.height} is too large")
+        if self.camera_type == "PERSP" and not (0 < self.camera_fov < math.pi):
+            raise SceneError(f"camera_fov: must lie in (0, pi), got {self.camera_fov}")
+        if self.camera_type == "ORTHO" and not self.camera_ortho_scale > 0:
+            raise SceneError(f"camera_ortho_scale: must be positive, got {self.camera_ortho_scale}")
+        rot = self.camera_to_world[:3, :3]
+        if abs(np.linalg.det(rot)) < 1e-12:
+            raise SceneError("camera_to_world: the camera matrix is singular")
+        return self
+
+    # -- degenerate geometry -----------------------------------------------
+    def drop_degenerate_triangles(self) -> int:
+        """Remove zero-area triangles in place; returns how many were removed."""
+        v = self.tri_vertices
+        area2 = np.linalg.norm(np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]), axis=1)
+        keep = area2 > 1e-12 * max(self.diagonal(), 1e-12) ** 2
+        removed = int((~keep).sum())
+        if removed:
+            self.tri_vertices = np.ascontiguousarray(v[keep])
+            self.tri_normals = np.ascontiguousarray(self.tri_normals[keep])
+            self.tri_material = np.ascontiguousarray(self.tri_material[keep])
+        return removed
+
+
+def _fmt(pattern) -> str:
+    return "(" + ", ".join(str(p) for p in pattern) + ")"
+
+
+def face_normals(tri_vertices: np.ndarray) -> np.ndarray:
+    """Unit geometric normals (T,3) of triangles (T,3,3); zero for degenerate."""
+    n = np.cross(tri_vertices[:, 1] - tri_vertices[:, 0], tri_vertices[:, 2] - tri_vertices[:, 0])
+    length = np.linalg.norm(n, axis=1, keepdims=True)
+    return (n / np.maximum(length, 1e-30)).astype(np.float32)
+
+
+def save_scene(path: str | os.PathLike, scene: Scene) -> None:
+    """Write a validated scene as a versioned, compressed .npz."""
+    scene.validate()
+    data = {name: getattr(scene, name) for name in _ARRAY_FIELDS}
+    for name in _SCALAR_FIELDS:
+        data[name] = np.asarray(getattr(scene, name))
+    data["mat_names"] = np.asarray(list(scene.mat_names) or [""] * 0, dtype=str)
+    data["format"] = np.asarray(SCENE_FORMAT)
+    data["version"] = np.asarray(SCENE_VERSION)
+    np.savez_compressed(path, **data)
+
+
+def load_scene(path: str | os.PathLike) -> Scene:
+    """Read and validate a scene written by save_scene."""
+    try:
+        npz = np.load(path, allow_pickle=False)
+    except FileNotFoundError:
+        raise SceneError(f"{path}: no such scene file") from None
+    except (OSError, ValueError) as exc:
+        raise SceneError(f"{path}: not a scene file ({exc})") from None
+    with npz:
+        if "format" not in npz.files or str(npz["format"]) != SCENE_FORMAT:
+            raise SceneError(f"{path}: not a {SCENE_FORMAT} file (field 'format' missing)")
+        version = int(npz["version"]) if "version" in npz.files else -1
+        if version != SCENE_VERSION:
+            raise SceneError(
+                f"version: {path} is scene format version {version}; this build reads version {SCENE_VERSION}")
+        kwargs = {}
+        for name in list(_ARRAY_FIELDS) + list(_SCALAR_FIELDS):
+            if name not in npz.files:
+                raise SceneError(f"{name}: missing from {path}")
+            kwargs[name] = npz[name]
+        kwargs["mat_names"] = tuple(str(s) for s in npz["mat_names"]) if "mat_names" in npz.files else ()
+    for name in _SCALAR_FIELDS:
+        kwargs[name] = kwargs[name].item()
+    return Scene(**kwargs).validate()
