@@ -1,0 +1,479 @@
+"""Light tree: binary agglomerative clustering of one light group.
+
+Walter et al. 2005, "Lightcuts: a scalable approach to illumination", sec. 4.1:
+clusters are merged greedily by the cluster metric
+
+    I_C * (a_C^2 + c^2 * (1 - cos b_C)^2)
+
+with I_C the cluster's total intensity (here its Rec. 709 luminance), a_C the
+diagonal of its bounding box, b_C the half-angle of its bounding cone of
+normals and c the scene diagonal for oriented lights (0 for omni and
+directional lights; directional lights cluster by direction, points on the
+unit sphere).
+
+The exact greedy build is O(N^2) or worse; here the tree is built the
+locally-ordered way (Walter et al. 2008, "Fast agglomerative clustering for
+rendering"; Meister & Bittner 2018, "Parallel Locally-Ordered Clustering for
+Bounding Volume Hierarchy Construction", PLOC): lights are sorted along a 3D
+Morton curve, then every iteration each cluster finds its nearest neighbour
+(smallest merged metric) among the R clusters on either side in the ordered
+array, mutual nearest neighbours merge, the array is compacted (order kept)
+and the loop repeats until one cluster is left. Every step is a numpy pass
+over the whole array; only the O(log N) iterations and the R offsets are
+Python loops.
+
+Node numbering: nodes are created leaves first (leaf i holds light i), then
+merge batch by merge batch; at the end the ids are reversed, so the root is
+node 0 and every parent has a smaller id than its children. Leaves are the
+last N nodes (leaf of light i is node K - 1 - i).
+
+Representatives (Walter et al. 2005, sec. 4.1): at each merge the parent
+takes the left child's representative with probability
+I_left / (I_left + I_right) (luminance), drawn from
+numpy.random.default_rng(seed), so exactly one child shares the parent's
+representative and the tree is deterministic for a given seed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+__all__ = ["LightTree", "build_light_tree", "LUMINANCE", "KINDS", "tree_metric"]
+
+# Rec. 709 luminance weights (same as lightcuts_core.shading.LUMINANCE).
+LUMINANCE = np.array([0.2126, 0.7152, 0.0722], dtype=np.float64)
+
+KINDS = ("omni", "oriented", "directional")
+
+# Half-width R of the PLOC search window (Meister & Bittner 2018, sec. 4:
+# R = 8..16 gives trees close to the exact greedy build).
+DEFAULT_RADIUS = 12
+
+# Weight given to a light whose intensity is all zero, so merging still works.
+_ZERO_WEIGHT = 1e-30
+
+# Angle (radians) added to every merged cone before it is stored, to absorb
+# round-off of the float32 axis; the float32 cosine is also rounded down.
+_CONE_MARGIN = 1e-6
+
+
+@dataclasses.dataclass
+class LightTree:
+    """Binary light tree of one light group; K = 2N - 1 nodes, root = node 0.
+
+    Fields (K nodes, N lights):
+    - kind: "omni", "oriented" or "directional".
+    - n_lights: N.
+    - node_bbox_min, node_bbox_max (K,3) float32: bounds of the light
+      positions (unit directions for directional lights). A parent's box
+      contains its children's boxes exactly.
+    - node_cone_axis (K,3) float32, node_cone_cos (K,) float32: bounding cone
+      of the normals (oriented trees); cos of the half angle, -1 = whole
+      sphere. Omni and directional trees: axis (0,0,1), cos -1.
+    - node_intensity (K,3) float32: summed RGB intensity (irradiance for
+      directional lights).
+    - node_rep (K,) int32: representative light (index into the group).
+    - node_left, node_right (K,) int32: children, -1 at a leaf.
+    - node_light (K,) int32: the light of a leaf, -1 at an internal node.
+
+    Parents have smaller ids than their children. An empty group (N = 0) has
+    K = 0 and every array of length 0.
+    """
+
+    kind: str
+    n_lights: int
+    node_bbox_min: np.ndarray
+    node_bbox_max: np.ndarray
+    node_cone_axis: np.ndarray
+    node_cone_cos: np.ndarray
+    node_intensity: np.ndarray
+    node_rep: np.ndarray
+    node_left: np.ndarray
+    node_right: np.ndarray
+    node_light: np.ndarray
+
+    @property
+    def n_nodes(self) -> int:
+        """K = 2N - 1 (0 for an empty tree)."""
+        return int(self.node_rep.shape[0])
+
+    @property
+    def node_luminance(self) -> np.ndarray:
+        """(K,) float64 Rec. 709 luminance of node_intensity."""
+        return self.node_intensity.astype(np.float64) @ LUMINANCE
+
+    @property
+    def node_is_leaf(self) -> np.ndarray:
+        """(K,) bool."""
+        return self.node_left < 0
+
+    @property
+    def root(self) -> int:
+        """Root node id (0), or -1 for an empty tree."""
+        return 0 if self.n_nodes else -1
+
+
+# --------------------------------------------------------------------------
+# Geometry helpers (vectorised)
+
+
+def _morton3_30(position: np.ndarray) -> np.ndarray:
+    """(N,3) float -> (N,) uint32 30-bit Morton codes of the positions
+    quantised to 1024^3 cells of their bounding box."""
+    p = np.asarray(position, dtype=np.float64)
+    lo = p.min(axis=0)
+    extent = p.max(axis=0) - lo
+    extent = np.where(extent > 0, extent, 1.0)
+    q = np.clip(((p - lo) / extent * 1024.0).astype(np.int64), 0, 1023).astype(np.uint32)
+
+    def spread(v):  # 10 bits -> every third bit of 30
+        v = (v | (v << 16)) & np.uint32(0x030000FF)
+        v = (v | (v << 8)) & np.uint32(0x0300F00F)
+        v = (v | (v << 4)) & np.uint32(0x030C30C3)
+        v = (v | (v << 2)) & np.uint32(0x09249249)
+        return v
+
+    return (spread(q[:, 0]) << 2) | (spread(q[:, 1]) << 1) | spread(q[:, 2])
+
+
+def _pair_hash(id_a: np.ndarray, id_b: np.ndarray) -> np.ndarray:
+    """Symmetric pseudo-random uint64 of a pair of node ids (splitmix64), a
+    tie-break so that equal metrics still give a strict order on pairs."""
+    lo = np.minimum(id_a, id_b).astype(np.uint64)
+    hi = np.maximum(id_a, id_b).astype(np.uint64)
+    with np.errstate(over="ignore"):
+        z = (lo << np.uint64(32)) ^ hi
+        z = z + np.uint64(0x9E3779B97F4A7C15)
+        z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+        z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+        z = z ^ (z >> np.uint64(31))
+    return z
+
+
+def _any_perpendicular(a: np.ndarray) -> np.ndarray:
+    """(M,3) unit -> (M,3) unit vectors perpendicular to a."""
+    # cross with the basis axis least aligned with a
+    axis = np.zeros_like(a)
+    axis[np.arange(a.shape[0]), np.argmin(np.abs(a), axis=1)] = 1.0
+    p = np.cross(a, axis)
+    return p / np.linalg.norm(p, axis=1, keepdims=True)
+
+
+def _cone_union_angle(a1, t1, a2, t2):
+    """Half-angle (M,) of the union of cones (a1 (M,3), t1 (M,)) and
+    (a2, t2); pi when it is the whole sphere. Angles in radians, float64."""
+    cos_alpha = np.einsum("ij,ij->i", a1, a2)
+    sin_alpha = np.linalg.norm(np.cross(a1, a2), axis=1)
+    alpha = np.arctan2(sin_alpha, cos_alpha)  # angle between the axes
+    t = 0.5 * (alpha + t1 + t2)
+    t = np.where(alpha + t2 <= t1, t1, t)  # cone 2 inside cone 1
+    t = np.where(alpha + t1 <= t2, t2, t)  # cone 1 inside cone 2
+    return np.minimum(t, np.pi)
+
+
+def _cone_union(a1, t1, a2, t2):
+    """Bounding cone of two cones, vectorised.
+
+    a1, a2 (M,3) float64 unit axes, t1, t2 (M,) float64 half-angles.
+    Returns axis (M,3) float64 unit, half-angle (M,) float64 in [0, pi].
+    If alpha + t2 <= t1 the union is cone 1, if alpha + t1 <= t2 cone 2, else
+    the half-angle is t = (alpha + t1 + t2) / 2 (whole sphere if t >= pi) and
+    the axis is a1 rotated towards a2 by t - t1.
+    """
+    cos_alpha = np.einsum("ij,ij->i", a1, a2)
+    sin_alpha = np.linalg.norm(np.cross(a1, a2), axis=1)
+    alpha = np.arctan2(sin_alpha, cos_alpha)
+    inside1 = alpha + t2 <= t1
+    inside2 = ~inside1 & (alpha + t1 <= t2)
+    t = 0.5 * (alpha + t1 + t2)
+    sphere = ~inside1 & ~inside2 & (t >= np.pi)
+    rotate = ~inside1 & ~inside2 & ~sphere
+
+    axis = a1.copy()
+    angle = t1.copy()
+    axis[inside2] = a2[inside2]
+    angle[inside2] = t2[inside2]
+    angle[sphere] = np.pi
+    if np.any(rotate):
+        r1, r2 = a1[rotate], a2[rotate]
+        ca = cos_alpha[rotate]
+        # unit vector in the plane of a1, a2, perpendicular to a1, towards a2
+        perp = r2 - ca[:, None] * r1
+        norm = np.linalg.norm(perp, axis=1)
+        degenerate = norm < 1e-12  # alpha ~ pi: any perpendicular will do
+        safe = np.where(degenerate, 1.0, norm)
+        perp = perp / safe[:, None]
+        if np.any(degenerate):
+            perp[degenerate] = _any_perpendicular(r1[degenerate])
+        phi = (t[rotate] - t1[rotate])[:, None]
+        new_axis = np.cos(phi) * r1 + np.sin(phi) * perp
+        new_axis /= np.linalg.norm(new_axis, axis=1, keepdims=True)
+        axis[rotate] = new_axis
+        angle[rotate] = t[rotate]
+    return axis, angle
+
+
+def _cone_cos_float32(angle: np.ndarray) -> np.ndarray:
+    """Half-angle (float64) -> float32 cosine rounded towards -1, so that
+    acos(stored cos) >= the angle (the stored cone stays conservative)."""
+    a = np.minimum(angle + _CONE_MARGIN, np.pi)
+    c64 = np.cos(a)
+    c32 = c64.astype(np.float32)
+    c32 = np.where(c32.astype(np.float64) > c64, np.nextafter(c32, np.float32(-2)), c32)
+    c32 = np.where(a >= np.pi, np.float32(-1), c32)
+    return np.maximum(c32, np.float32(-1)).astype(np.float32)
+
+
+def _metric(weight, extent, cone_angle, c):
+    """Walter et al. 2005, sec. 4.1: I_C (a_C^2 + c^2 (1 - cos b_C)^2).
+
+    weight (M,) luminance I_C, extent (M,3) box size (a_C^2 = |extent|^2),
+    cone_angle (M,) b_C or None (omni / directional, c = 0)."""
+    a2 = np.einsum("ij,ij->i", extent, extent)
+    if cone_angle is None or c == 0.0:
+        return weight * a2
+    return weight * (a2 + (c * c) * (1.0 - np.cos(cone_angle)) ** 2)
+
+
+def tree_metric(tree: LightTree, scene_diagonal: float = 1.0) -> np.ndarray:
+    """(K,) float64 Walter metric of every node of a built tree (0 at the
+    leaves of point lights); a quality measure of the clustering."""
+    extent = (tree.node_bbox_max.astype(np.float64) - tree.node_bbox_min.astype(np.float64))
+    weight = tree.node_luminance
+    if tree.kind == "oriented":
+        angle = np.arccos(np.clip(tree.node_cone_cos.astype(np.float64), -1.0, 1.0))
+        return _metric(weight, extent, angle, float(scene_diagonal))
+    return _metric(weight, extent, None, 0.0)
+
+
+# --------------------------------------------------------------------------
+# Build
+
+
+def _empty_tree(kind: str) -> LightTree:
+    f3 = np.zeros((0, 3), np.float32)
+    i0 = np.zeros(0, np.int32)
+    return LightTree(kind, 0, f3, f3.copy(), f3.copy(), np.zeros(0, np.float32),
+                     f3.copy(), i0, i0.copy(), i0.copy(), i0.copy())
+
+
+def build_light_tree(kind, position, intensity, normal=None, seed=0,
+                     scene_diagonal=1.0, radius=DEFAULT_RADIUS) -> LightTree:
+    """Build the light tree of one light group.
+
+    kind: "omni", "oriented" or "directional".
+    position (N,3): light positions (unit directions towards the lights for
+        directional lights).
+    intensity (N,3): RGB intensity (W/sr; irradiance W/m^2 for directional).
+    normal (N,3): unit normals, required for oriented lights, ignored else.
+    seed: seed of numpy.random.default_rng for the representative choices.
+    scene_diagonal: c in the metric for oriented lights.
+    radius: PLOC search window half-width R.
+
+    Returns a LightTree with K = 2N - 1 nodes; N = 0 gives an empty tree
+    (K = 0), N = 1 a single leaf root. Raises ValueError on bad input.
+    """
+    if kind not in KINDS:
+        raise ValueError(f"kind must be one of {KINDS}, got {kind!r}")
+    position = np.asarray(position, dtype=np.float64)
+    intensity = np.asarray(intensity, dtype=np.float64)
+    if position.ndim != 2 or position.shape[1] != 3:
+        raise ValueError(f"position must have shape (N,3), got {position.shape}")
+    n = position.shape[0]
+    if intensity.shape != (n, 3):
+        raise ValueError(f"intensity must have shape ({n},3), got {intensity.shape}")
+    if not (np.all(np.isfinite(position)) and np.all(np.isfinite(intensity))):
+        raise ValueError("light positions and intensities must be finite")
+    oriented = kind == "oriented"
+    if oriented:
+        if normal is None:
+            raise ValueError("oriented lights need normals")
+        normal = np.asarray(normal, dtype=np.float64)
+        if normal.shape != (n, 3):
+            raise ValueError(f"normal must have shape ({n},3), got {normal.shape}")
+        length = np.linalg.norm(normal, axis=1)
+        if n and not (np.all(np.isfinite(length)) and np.all(length > 0)):
+            raise ValueError("oriented light normals must be finite and non-zero")
+        normal = normal / length[:, None] if n else normal
+    radius = max(1, int(radius))
+    c = float(scene_diagonal) if oriented else 0.0
+    if n == 0:
+        return _empty_tree(kind)
+
+    k = 2 * n - 1
+    rng = np.random.default_rng(seed)
+
+    # Node storage indexed by creation id (leaf i = light i).
+    bbox_min = np.empty((k, 3), np.float32)
+    bbox_max = np.empty((k, 3), np.float32)
+    node_int = np.empty((k, 3), np.float64)
+    rep = np.empty(k, np.int32)
+    left = np.full(k, -1, np.int32)
+    right = np.full(k, -1, np.int32)
+    pos32 = position.astype(np.float32)
+    bbox_min[:n] = pos32
+    bbox_max[:n] = pos32
+    node_int[:n] = intensity
+    rep[:n] = np.arange(n, dtype=np.int32)
+    if oriented:
+        cone_axis = np.empty((k, 3), np.float64)
+        cone_angle = np.empty(k, np.float64)
+        cone_axis[:n] = normal
+        cone_angle[:n] = 0.0
+
+    # Metric weight I_C: luminance; if a light's luminance is 0 (or less),
+    # the sum of its channels, else a tiny epsilon, so merging still works.
+    w_leaf = intensity @ LUMINANCE
+    w_leaf = np.where(w_leaf > 0, w_leaf, np.maximum(intensity.sum(axis=1), 0.0))
+    w_leaf = np.where(w_leaf > 0, w_leaf, _ZERO_WEIGHT)
+
+    # Active clusters, in Morton order of the light positions.
+    order = np.argsort(_morton3_30(position), kind="stable")
+    a_id = order.astype(np.int64)
+    a_min = bbox_min[order]
+    a_max = bbox_max[order]
+    a_w = w_leaf[order]
+    a_int = intensity[order]
+    a_rep = rep[order]
+    if oriented:
+        a_axis = normal[order]
+        a_angle = np.zeros(n, np.float64)
+
+    next_id = n
+    while a_id.shape[0] > 1:
+        m = a_id.shape[0]
+        best = np.full(m, np.inf)
+        best_hash = np.zeros(m, np.uint64)
+        nn = np.full(m, -1, np.int64)
+        idx = np.arange(m)
+        # Nearest neighbour within the window, one pass per offset r: the
+        # metric of merging cluster i with i + r serves both i and i + r.
+        for r in range(1, min(radius, m - 1) + 1):
+            extent = (np.maximum(a_max[:-r], a_max[r:]).astype(np.float64)
+                      - np.minimum(a_min[:-r], a_min[r:]))
+            w = a_w[:-r] + a_w[r:]
+            if oriented and c != 0.0:
+                ang = _cone_union_angle(a_axis[:-r], a_angle[:-r], a_axis[r:], a_angle[r:])
+                d = _metric(w, extent, ang, c)
+            else:
+                d = _metric(w, extent, None, 0.0)
+            h = _pair_hash(a_id[:-r], a_id[r:])
+            # i looks right (to i + r)
+            bl, hl = best[:-r], best_hash[:-r]
+            better = (d < bl) | ((d == bl) & (h < hl))
+            bl[better] = d[better]
+            hl[better] = h[better]
+            nn[:-r][better] = idx[r:][better]
+            # i + r looks left (to i)
+            br, hr = best[r:], best_hash[r:]
+            better = (d < br) | ((d == br) & (h < hr))
+            br[better] = d[better]
+            hr[better] = h[better]
+            nn[r:][better] = idx[:-r][better]
+
+        # Mutual nearest neighbours merge; the merged node takes the left slot.
+        mutual = nn[nn] == idx
+        li = np.nonzero(mutual & (idx < nn))[0]
+        if li.shape[0] == 0:
+            # Cannot happen with the strict (metric, hash) order unless the
+            # metric is NaN; force-merge the best pair so the loop ends.
+            i = int(np.nanargmin(np.where(np.isnan(best), np.inf, best)))
+            j = int(nn[i]) if nn[i] >= 0 else (i + 1 if i + 1 < m else i - 1)
+            li = np.array([min(i, j)])
+            ri = np.array([max(i, j)])
+        else:
+            ri = nn[li]
+        b = li.shape[0]
+        new_id = np.arange(next_id, next_id + b)
+        next_id += b
+
+        id_l, id_r = a_id[li], a_id[ri]
+        new_min = np.minimum(a_min[li], a_min[ri])  # float32, contains both
+        new_max = np.maximum(a_max[li], a_max[ri])
+        new_int = a_int[li] + a_int[ri]
+        w_l, w_r = a_w[li], a_w[ri]
+        new_w = w_l + w_r
+        # Walter et al. 2005, sec. 4.1: representative of the left child
+        # with probability I_left / (I_left + I_right).
+        take_left = rng.random(b) * new_w < w_l
+        new_rep = np.where(take_left, a_rep[li], a_rep[ri])
+
+        bbox_min[new_id] = new_min
+        bbox_max[new_id] = new_max
+        node_int[new_id] = new_int
+        rep[new_id] = new_rep
+        left[new_id] = id_l
+        right[new_id] = id_r
+        if oriented:
+            new_axis, new_angle = _cone_union(a_axis[li], a_angle[li], a_axis[ri], a_angle[ri])
+            cone_axis[new_id] = new_axis
+            cone_angle[new_id] = new_angle
+
+        a_id[li] = new_id
+        a_min[li] = new_min
+        a_max[li] = new_max
+        a_int[li] = new_int
+        a_w[li] = new_w
+        a_rep[li] = new_rep
+        keep = np.ones(m, bool)
+        keep[ri] = False
+        a_id, a_min, a_max, a_int, a_w, a_rep = (
+            a_id[keep], a_min[keep], a_max[keep], a_int[keep], a_w[keep], a_rep[keep])
+        if oriented:
+            a_axis[li] = new_axis
+            a_angle[li] = new_angle
+            a_axis, a_angle = a_axis[keep], a_angle[keep]
+    assert next_id == k
+
+    # Renumber in reverse creation order: root = node 0, parents before
+    # children.
+    rev = slice(None, None, -1)
+
+    def remap(child):
+        child = child[rev]
+        return np.where(child >= 0, (k - 1) - child, -1).astype(np.int32)
+
+    node_light = np.full(k, -1, np.int32)
+    node_light[:n] = np.arange(n, dtype=np.int32)
+    if oriented:
+        axis32 = cone_axis[rev].astype(np.float32)
+        cos32 = _cone_cos_float32(cone_angle[rev])
+        # leaves: the light's normal, cos = 1
+        cos32[k - n:] = np.float32(1.0)
+    else:
+        axis32 = np.zeros((k, 3), np.float32)
+        axis32[:, 2] = 1.0
+        cos32 = np.full(k, -1.0, np.float32)
+    return LightTree(
+        kind=kind,
+        n_lights=n,
+        node_bbox_min=np.ascontiguousarray(bbox_min[rev]),
+        node_bbox_max=np.ascontiguousarray(bbox_max[rev]),
+        node_cone_axis=np.ascontiguousarray(axis32),
+        node_cone_cos=np.ascontiguousarray(cos32),
+        node_intensity=np.ascontiguousarray(node_int[rev].astype(np.float32)),
+        node_rep=np.ascontiguousarray(rep[rev]),
+        node_left=remap(left),
+        node_right=remap(right),
+        node_light=np.ascontiguousarray(node_light[rev]),
+    )
+
+
+if __name__ == "__main__":  # benchmark: python -m lightcuts_core.lighttree
+    import time
+
+    for kind in KINDS:
+        for n_lights in (64_000, 1_000_000):
+            rng = np.random.default_rng(1)
+            p = rng.random((n_lights, 3)) * [10.0, 8.0, 3.0]
+            nrm = rng.normal(size=(n_lights, 3))
+            nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+            if kind == "directional":
+                p = nrm
+            it = rng.random((n_lights, 3))
+            t0 = time.perf_counter()
+            tree = build_light_tree(kind, p, it, nrm, seed=0, scene_diagonal=13.2)
+            dt = time.perf_counter() - t0
+            print(f"{kind:12s} N={n_lights:8d}  build {dt:6.2f} s  K={tree.n_nodes}")
