@@ -173,6 +173,39 @@ def _cone_union_angle(a1, t1, a2, t2):
     return np.minimum(t, np.pi)
 
 
+def _cone_union_angle_soa(a1, t1, a2, t2):
+    """Half-angle (M,) of the union of cones (a1 (3,M), t1 (M,)) and
+    (a2 (3,M), t2 (M,)); pi for the whole sphere. Used only for the metric
+    (the stored cones come from _cone_union), so arccos of the dot product
+    is accurate enough."""
+    alpha = np.arccos(np.clip(a1[0] * a2[0] + a1[1] * a2[1] + a1[2] * a2[2], -1.0, 1.0))
+    t = 0.5 * (alpha + t1 + t2)
+    t = np.where(alpha + t2 <= t1, t1, t)  # cone 2 inside cone 1
+    t = np.where(alpha + t1 <= t2, t2, t)  # cone 1 inside cone 2
+    return np.minimum(t, np.pi)
+
+
+def _update_nearest(best, nn, d, other, a_id, self_slice):
+    """Offer candidate neighbours to clusters, in place.
+
+    best (M',) current smallest metric, nn (M',) its neighbour slot (views
+    into the full arrays); d (M',) metric of merging with slot other (M',).
+    Ties in the metric are broken by a symmetric hash of the pair's node ids,
+    so (metric, hash) is a strict order on pairs and the pair with the
+    globally smallest key is always a mutual nearest-neighbour pair."""
+    better = d < best
+    tie = d == best
+    if np.any(tie):
+        t = np.nonzero(tie)[0]
+        own = a_id[self_slice][t]
+        has = nn[t] >= 0
+        h_new = _pair_hash(own, a_id[other[t]])
+        h_old = _pair_hash(own, a_id[np.maximum(nn[t], 0)])
+        better[t] = ~has | (h_new < h_old)
+    best[better] = d[better]
+    nn[better] = other[better]
+
+
 def _cone_union(a1, t1, a2, t2):
     """Bounding cone of two cones, vectorised.
 
@@ -329,49 +362,41 @@ def build_light_tree(kind, position, intensity, normal=None, seed=0,
     w_leaf = np.where(w_leaf > 0, w_leaf, np.maximum(intensity.sum(axis=1), 0.0))
     w_leaf = np.where(w_leaf > 0, w_leaf, _ZERO_WEIGHT)
 
-    # Active clusters, in Morton order of the light positions.
+    # Active clusters, in Morton order of the light positions. Structure of
+    # arrays (3, M) for the boxes and axes: one contiguous row per coordinate.
     order = np.argsort(_morton3_30(position), kind="stable")
     a_id = order.astype(np.int64)
-    a_min = bbox_min[order]
-    a_max = bbox_max[order]
+    a_min = np.ascontiguousarray(pos32[order].T)  # (3, M) float32
+    a_max = a_min.copy()
     a_w = w_leaf[order]
-    a_int = intensity[order]
-    a_rep = rep[order]
     if oriented:
-        a_axis = normal[order]
+        a_axis = np.ascontiguousarray(normal[order].T)  # (3, M) float64
         a_angle = np.zeros(n, np.float64)
+    c2 = c * c
 
     next_id = n
     while a_id.shape[0] > 1:
         m = a_id.shape[0]
         best = np.full(m, np.inf)
-        best_hash = np.zeros(m, np.uint64)
         nn = np.full(m, -1, np.int64)
         idx = np.arange(m)
         # Nearest neighbour within the window, one pass per offset r: the
         # metric of merging cluster i with i + r serves both i and i + r.
         for r in range(1, min(radius, m - 1) + 1):
-            extent = (np.maximum(a_max[:-r], a_max[r:]).astype(np.float64)
-                      - np.minimum(a_min[:-r], a_min[r:]))
-            w = a_w[:-r] + a_w[r:]
-            if oriented and c != 0.0:
-                ang = _cone_union_angle(a_axis[:-r], a_angle[:-r], a_axis[r:], a_angle[r:])
-                d = _metric(w, extent, ang, c)
+            e = np.maximum(a_max[:, :-r], a_max[:, r:])
+            e -= np.minimum(a_min[:, :-r], a_min[:, r:])
+            e *= e
+            a2 = e[0] + e[1] + e[2]  # a_C^2, squared box diagonal
+            w = a_w[:-r] + a_w[r:]  # I_C
+            if oriented and c2 != 0.0:
+                b = _cone_union_angle_soa(a_axis[:, :-r], a_angle[:-r],
+                                          a_axis[:, r:], a_angle[r:])
+                # Walter et al. 2005, sec. 4.1: I_C (a_C^2 + c^2 (1 - cos b_C)^2)
+                d = w * (a2 + c2 * (1.0 - np.cos(b)) ** 2)
             else:
-                d = _metric(w, extent, None, 0.0)
-            h = _pair_hash(a_id[:-r], a_id[r:])
-            # i looks right (to i + r)
-            bl, hl = best[:-r], best_hash[:-r]
-            better = (d < bl) | ((d == bl) & (h < hl))
-            bl[better] = d[better]
-            hl[better] = h[better]
-            nn[:-r][better] = idx[r:][better]
-            # i + r looks left (to i)
-            br, hr = best[r:], best_hash[r:]
-            better = (d < br) | ((d == br) & (h < hr))
-            br[better] = d[better]
-            hr[better] = h[better]
-            nn[r:][better] = idx[:-r][better]
+                d = w * a2  # Walter et al. 2005, sec. 4.1 with c = 0: I_C a_C^2
+            _update_nearest(best[:-r], nn[:-r], d, idx[r:], a_id, np.s_[:-r])
+            _update_nearest(best[r:], nn[r:], d, idx[:-r], a_id, np.s_[r:])
 
         # Mutual nearest neighbours merge; the merged node takes the left slot.
         mutual = nn[nn] == idx
@@ -379,52 +404,47 @@ def build_light_tree(kind, position, intensity, normal=None, seed=0,
         if li.shape[0] == 0:
             # Cannot happen with the strict (metric, hash) order unless the
             # metric is NaN; force-merge the best pair so the loop ends.
-            i = int(np.nanargmin(np.where(np.isnan(best), np.inf, best)))
+            i = int(np.argmin(np.where(np.isnan(best), np.inf, best)))
             j = int(nn[i]) if nn[i] >= 0 else (i + 1 if i + 1 < m else i - 1)
             li = np.array([min(i, j)])
             ri = np.array([max(i, j)])
         else:
             ri = nn[li]
-        b = li.shape[0]
-        new_id = np.arange(next_id, next_id + b)
-        next_id += b
+        nb = li.shape[0]
+        new_id = np.arange(next_id, next_id + nb)
+        next_id += nb
 
         id_l, id_r = a_id[li], a_id[ri]
-        new_min = np.minimum(a_min[li], a_min[ri])  # float32, contains both
-        new_max = np.maximum(a_max[li], a_max[ri])
-        new_int = a_int[li] + a_int[ri]
+        new_min = np.minimum(a_min[:, li], a_min[:, ri])  # float32, contains both
+        new_max = np.maximum(a_max[:, li], a_max[:, ri])
         w_l, w_r = a_w[li], a_w[ri]
         new_w = w_l + w_r
         # Walter et al. 2005, sec. 4.1: representative of the left child
         # with probability I_left / (I_left + I_right).
-        take_left = rng.random(b) * new_w < w_l
-        new_rep = np.where(take_left, a_rep[li], a_rep[ri])
-
-        bbox_min[new_id] = new_min
-        bbox_max[new_id] = new_max
-        node_int[new_id] = new_int
-        rep[new_id] = new_rep
+        take_left = rng.random(nb) * new_w < w_l
+        bbox_min[new_id] = new_min.T
+        bbox_max[new_id] = new_max.T
+        node_int[new_id] = node_int[id_l] + node_int[id_r]
+        rep[new_id] = np.where(take_left, rep[id_l], rep[id_r])
         left[new_id] = id_l
         right[new_id] = id_r
         if oriented:
-            new_axis, new_angle = _cone_union(a_axis[li], a_angle[li], a_axis[ri], a_angle[ri])
+            new_axis, new_angle = _cone_union(a_axis[:, li].T, a_angle[li],
+                                              a_axis[:, ri].T, a_angle[ri])
             cone_axis[new_id] = new_axis
             cone_angle[new_id] = new_angle
 
         a_id[li] = new_id
-        a_min[li] = new_min
-        a_max[li] = new_max
-        a_int[li] = new_int
+        a_min[:, li] = new_min
+        a_max[:, li] = new_max
         a_w[li] = new_w
-        a_rep[li] = new_rep
         keep = np.ones(m, bool)
         keep[ri] = False
-        a_id, a_min, a_max, a_int, a_w, a_rep = (
-            a_id[keep], a_min[keep], a_max[keep], a_int[keep], a_w[keep], a_rep[keep])
+        a_id, a_min, a_max, a_w = a_id[keep], a_min[:, keep], a_max[:, keep], a_w[keep]
         if oriented:
-            a_axis[li] = new_axis
+            a_axis[:, li] = new_axis.T
             a_angle[li] = new_angle
-            a_axis, a_angle = a_axis[keep], a_angle[keep]
+            a_axis, a_angle = a_axis[:, keep], a_angle[keep]
     assert next_id == k
 
     # Renumber in reverse creation order: root = node 0, parents before
@@ -461,11 +481,15 @@ def build_light_tree(kind, position, intensity, normal=None, seed=0,
     )
 
 
-if __name__ == "__main__":  # benchmark: python -m lightcuts_core.lighttree
+if __name__ == "__main__":  # benchmark: python -m lightcuts_core.lighttree [N ...]
+    import importlib.util
+    import pathlib
+    import sys
     import time
 
+    sizes = [int(a) for a in sys.argv[1:]] or [64_000, 1_000_000]
     for kind in KINDS:
-        for n_lights in (64_000, 1_000_000):
+        for n_lights in sizes:
             rng = np.random.default_rng(1)
             p = rng.random((n_lights, 3)) * [10.0, 8.0, 3.0]
             nrm = rng.normal(size=(n_lights, 3))
@@ -477,3 +501,21 @@ if __name__ == "__main__":  # benchmark: python -m lightcuts_core.lighttree
             tree = build_light_tree(kind, p, it, nrm, seed=0, scene_diagonal=13.2)
             dt = time.perf_counter() - t0
             print(f"{kind:12s} N={n_lights:8d}  build {dt:6.2f} s  K={tree.n_nodes}")
+
+    # Quality: sum of the metric over the internal nodes, PLOC vs. the exact
+    # greedy build (the reference lives in the tests, present in a checkout).
+    test_file = pathlib.Path(__file__).resolve().parents[1] / "tests/core/test_lighttree.py"
+    if test_file.exists():
+        spec = importlib.util.spec_from_file_location("_test_lighttree", test_file)
+        t = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(t)
+        for kind in KINDS:
+            for clustered in (False, True):
+                pos, it, nrm = t.random_lights(500, seed=21, clustered=clustered)
+                pos = nrm if kind == "directional" else pos
+                c = 13.0 if kind == "oriented" else 0.0
+                tree = build_light_tree(kind, pos, it, nrm, scene_diagonal=13.0)
+                ploc = tree_metric(tree, 13.0)[tree.node_left >= 0].sum()
+                greedy = t.greedy_total_metric(kind, pos, it, nrm, c)
+                print(f"{kind:12s} N=500 {'clustered' if clustered else 'uniform  '}"
+                      f"  metric PLOC / greedy = {ploc / greedy:.3f}")
