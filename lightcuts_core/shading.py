@@ -1,0 +1,316 @@
+"""The material term M and the unshadowed light term M*G, shared by the
+Lightcuts renderer and the exact reference renderer: the one place where a
+light's contribution at a shading point is computed.
+
+Model (Walter et al. 2005, sec. 2, eq. 1):
+
+    L_i(x, wo) = M_i(x, wo) * G_i(x) * V_i(x) * I_i
+
+Material (docs/ARCHITECTURE.md, "Materials"): diffuse + normalised modified
+Phong,
+
+    f(wi, wo) = rho_d / pi + rho_s * (n + 2) / (2 pi) * max(0, dot(r, wi))^n
+    M         = f * max(0, dot(n_s, wi))
+
+with r the mirror of wo about the shading normal n_s.
+
+Geometric term per light kind (docs/ARCHITECTURE.md, "Lights"):
+    omni        G = spot(wi) / d^2   (Cycles' smoothstep spot cone)
+    oriented    G = max(0, dot(n_l, -wi)) / d^2
+    directional G = 1, wi = the light's direction
+
+Everything is vectorised over R (point, light) pairs and computed in float32.
+The light-to-point vector is formed as ``light_position - point_position`` in
+float32, exactly as ``bounds.py`` forms its box, so that the bounds can be
+proved conservative in floating point (see bounds.py).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+LUMINANCE = np.array([0.2126, 0.7152, 0.0722], np.float32)
+"""Rec. 709 luminance weights (docs/ARCHITECTURE.md, "Conventions")."""
+
+LIGHT_KINDS = ("omni", "oriented", "directional")
+
+INV_PI = np.float32(1.0 / np.pi)
+INV_2PI = np.float32(0.5 / np.pi)
+
+
+def luminance(rgb: np.ndarray) -> np.ndarray:
+    """Rec. 709 luminance over the last axis: (..., 3) -> (...)."""
+    rgb = np.asarray(rgb)
+    if rgb.dtype == np.float64:
+        return rgb @ LUMINANCE.astype(np.float64)
+    return rgb @ LUMINANCE
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise dot product (R,3),(R,3) -> (R,)."""
+    return np.einsum("ij,ij->i", a, b)
+
+
+def orthonormal_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors (t, b) completing the unit vectors n (R,3) to a
+    right-handed orthonormal frame (t, b, n); each (R,3) float32.
+
+    Duff et al. 2017, "Building an Orthonormal Basis, Revisited" (JCGT 6(1)),
+    listing 3: branchless, no division by ~0.
+    """
+    nx, ny, nz = n[:, 0], n[:, 1], n[:, 2]
+    sign = np.copysign(np.float32(1), nz)
+    a = -1 / (sign + nz)
+    b = nx * ny * a
+    t = np.empty_like(n)
+    t[:, 0] = 1 + sign * nx * nx * a
+    t[:, 1] = sign * b
+    t[:, 2] = -sign * nx
+    bb = np.empty_like(n)
+    bb[:, 0] = b
+    bb[:, 1] = sign + ny * ny * a
+    bb[:, 2] = -ny
+    return t, bb
+
+
+def _frame(z: np.ndarray) -> np.ndarray:
+    """(P,3,3) rows t, b, z of the Duff et al. frame about unit z (P,3)."""
+    f = np.empty((z.shape[0], 3, 3), np.float32)
+    f[:, 2] = z
+    f[:, 0], f[:, 1] = orthonormal_basis(f[:, 2])
+    return f
+
+
+def take(a: np.ndarray, idx) -> np.ndarray:
+    """Rows ``idx`` of a (np.take along axis 0: several times faster than
+    fancy indexing for (N,3) arrays); ``a`` itself (not a copy: never write
+    to the result in place) when idx is None."""
+    return a if idx is None else np.take(a, idx, axis=0)
+
+
+def powf(c: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """c**n for c in [0, 1], n >= 0, float32, as exp(n log c) (np.power on
+    float32 is ~20x slower); 0**0 = 1, 0**n = 0 for n > 0."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        v = np.log(c)
+        v *= n
+    np.exp(v, out=v)
+    zero_exp = n == 0
+    if zero_exp.any():
+        v[zero_exp] = 1
+    return v
+
+
+@dataclasses.dataclass
+class ShadingPoints:
+    """P shading points (structure of arrays, float32, C-contiguous).
+
+    position   (P,3) world-space hit point x.
+    normal     (P,3) unit shading normal, flipped to the viewer's side.
+    geo_normal (P,3) unit geometric normal, flipped to the viewer's side
+               (shadow-ray origin offsets).
+    wo         (P,3) unit direction towards the viewer.
+    diffuse    (P,3) rho_d.
+    specular   (P,3) rho_s.
+    exponent   (P,)  Phong exponent n >= 0.
+
+    Derived arrays are computed lazily and cached: ``mirror`` (P,3), the
+    mirror direction r = 2 dot(n, wo) n - wo; ``frame_normal`` and
+    ``frame_mirror`` (P,3,3), the rows (t, b, z) of orthonormal frames about
+    z = n and z = r (for the box trick in bounds.py); ``glossy`` (P,) bool,
+    rho_s > 0 in some channel.
+    """
+
+    position: np.ndarray
+    normal: np.ndarray
+    geo_normal: np.ndarray
+    wo: np.ndarray
+    diffuse: np.ndarray
+    specular: np.ndarray
+    exponent: np.ndarray
+    _mirror: np.ndarray | None = dataclasses.field(default=None, repr=False, compare=False)
+    _frame_n: np.ndarray | None = dataclasses.field(default=None, repr=False, compare=False)
+    _frame_r: np.ndarray | None = dataclasses.field(default=None, repr=False, compare=False)
+    _glossy: np.ndarray | None = dataclasses.field(default=None, repr=False, compare=False)
+
+    _ARRAYS = ("position", "normal", "geo_normal", "wo", "diffuse", "specular", "exponent")
+
+    def __post_init__(self):
+        for name in self._ARRAYS:
+            setattr(self, name, np.ascontiguousarray(getattr(self, name), dtype=np.float32))
+
+    def __len__(self) -> int:
+        return int(self.position.shape[0])
+
+    @property
+    def mirror(self) -> np.ndarray:
+        """(P,3) r = 2 dot(n, wo) n - wo, the mirror of wo about n."""
+        if self._mirror is None:
+            n = self.normal
+            r = (2 * _dot(n, self.wo))[:, None] * n
+            r -= self.wo
+            self._mirror = r
+        return self._mirror
+
+    @property
+    def glossy(self) -> np.ndarray:
+        """(P,) bool: the point has a glossy lobe (rho_s > 0 in some channel)."""
+        if self._glossy is None:
+            self._glossy = self.specular.max(axis=1) > 0
+        return self._glossy
+
+    @property
+    def frame_normal(self) -> np.ndarray:
+        """(P,3,3) float32 rows t, b, n: orthonormal frame about the normal."""
+        if self._frame_n is None:
+            self._frame_n = _frame(self.normal)
+        return self._frame_n
+
+    @property
+    def frame_mirror(self) -> np.ndarray:
+        """(P,3,3) float32 rows t, b, r: orthonormal frame about the mirror
+        direction."""
+        if self._frame_r is None:
+            self._frame_r = _frame(self.mirror)
+        return self._frame_r
+
+    def take(self, idx) -> "ShadingPoints":
+        """The subset (or gather with repeats) ``idx`` (index array or
+        boolean mask) as a new ShadingPoints; cached derived arrays follow."""
+        out = ShadingPoints(*(getattr(self, name)[idx] for name in self._ARRAYS))
+        if self._mirror is not None:
+            out._mirror = self._mirror[idx]
+        if self._frame_n is not None:
+            out._frame_n = self._frame_n[idx]
+        if self._frame_r is not None:
+            out._frame_r = self._frame_r[idx]
+        if self._glossy is not None:
+            out._glossy = self._glossy[idx]
+        return out
+
+    @classmethod
+    def empty(cls) -> "ShadingPoints":
+        z3 = np.zeros((0, 3), np.float32)
+        return cls(z3, z3, z3, z3, z3, z3, np.zeros(0, np.float32))
+
+
+def _light_array(lights, name: str) -> np.ndarray:
+    """lights is a Scene (or any object with the Scene's light fields) or a
+    mapping of those field names to arrays."""
+    if isinstance(lights, dict):
+        return lights[name]
+    return getattr(lights, name)
+
+
+def material_term(points: ShadingPoints, point_idx, wi: np.ndarray) -> np.ndarray:
+    """M = f(wi, wo) * max(0, dot(n, wi)) for R pairs -> (R,3) float32.
+
+    point_idx (R,) int index into points (None: the R points themselves);
+    wi (R,3) unit direction towards the light.
+    """
+    # receiver cosine max(0, dot(n_s, wi))
+    cos_i = _dot(take(points.normal, point_idx), wi)
+    np.maximum(cos_i, 0, out=cos_i)
+    # diffuse: rho_d / pi
+    m = take(points.diffuse, point_idx) * INV_PI
+    glossy = take(points.glossy, point_idx)
+    if glossy.any():
+        # normalised Phong lobe rho_s (n+2)/(2 pi) max(0, dot(r, wi))^n; the
+        # cosine is clamped to [0, 1] so float rounding of two unit vectors
+        # cannot exceed 1 (raised to n = 10^4 that would matter).
+        if glossy.all():
+            g, rows = slice(None), point_idx
+            wig = wi
+        else:
+            g = np.flatnonzero(glossy)
+            rows = g if point_idx is None else np.take(point_idx, g)
+            wig = np.take(wi, g, axis=0)
+        cos_r = _dot(take(points.mirror, rows), wig)
+        np.clip(cos_r, 0, 1, out=cos_r)
+        n = take(points.exponent, rows)
+        lobe = powf(cos_r, n)
+        lobe *= (n + 2) * INV_2PI
+        spec = take(points.specular, rows) * lobe[:, None]
+        m[g] += spec
+    m *= cos_i[:, None]
+    return m
+
+
+def smoothstep01(t: np.ndarray) -> np.ndarray:
+    """smoothstep(0, 1, t) = 3 u^2 - 2 u^3 with u = clamp(t, 0, 1)."""
+    u = np.clip(t, 0, 1)
+    return u * u * (3 - 2 * u)
+
+
+def spot_factor(cos_axis: np.ndarray, cos_half: np.ndarray, blend: np.ndarray) -> np.ndarray:
+    """Cycles' spot attenuation (R,) float32 (Blender 4.x, kernel/light/spot.h):
+
+        spot = smoothstep(0, 1, (cos_axis - cos_half) / ((1 - cos_half) blend))
+
+    a hard step (cos_axis > cos_half) when blend == 0, and 1 for a plain omni
+    light (cos_half < -1). cos_axis = dot(-wi, spot_axis).
+    """
+    t = cos_axis - cos_half
+    smooth = (1 - cos_half) * blend
+    hard = smooth <= 0
+    np.divide(t, smooth, out=t, where=~hard)
+    spot = smoothstep01(t)
+    if hard.any():
+        spot[hard] = (cos_axis[hard] > cos_half[hard])
+    spot[cos_half < -1] = 1
+    return spot
+
+
+def eval_mg(kind: str, points: ShadingPoints, point_idx, lights, light_idx):
+    """Unshadowed M*G of light ``light_idx[k]`` at point ``point_idx[k]``.
+
+    kind: "omni", "oriented" or "directional".
+    points: ShadingPoints; point_idx (R,) int (None: the R points in order).
+    lights: the Scene (or any object / dict with its ``<kind>_*`` arrays).
+    light_idx (R,) int index into that kind's arrays.
+
+    Returns (mg (R,3) float32, wi (R,3) float32 unit direction from the point
+    to the light, dist (R,) float32 distance to the light, inf for
+    directional). The unshadowed contribution is ``mg * intensity[light_idx]``.
+    """
+    light_idx = np.asarray(light_idx)
+    if kind == "directional":
+        # G = 1, wi = the light's direction (docs/ARCHITECTURE.md)
+        wi = take(_light_array(lights, "directional_direction"), light_idx)
+        dist = np.full(wi.shape[0], np.inf, np.float32)
+        mg = material_term(points, point_idx, wi)
+        return mg, wi, dist
+    if kind not in ("omni", "oriented"):
+        raise ValueError(f"eval_mg: unknown light kind {kind!r}")
+
+    # v = p_l - x, formed in float32 exactly like the boxes of bounds.py
+    wi = take(_light_array(lights, f"{kind}_position"), light_idx)
+    wi -= take(points.position, point_idx)
+    d2 = _dot(wi, wi)
+    dist = np.sqrt(d2)
+    # G = .../d^2; a light exactly at x gets G = 0 (its direction is undefined)
+    inv_d = np.divide(1, dist, out=np.zeros_like(dist), where=dist > 0)
+    wi *= inv_d[:, None]
+    g = inv_d * inv_d
+    if kind == "omni":
+        cos_half = take(_light_array(lights, "omni_spot_cos_half"), light_idx)
+        spot_rows = cos_half >= -1
+        if spot_rows.any():
+            s = np.flatnonzero(spot_rows)
+            ls = np.take(light_idx, s)
+            axis = take(_light_array(lights, "omni_spot_axis"), ls)
+            cos_axis = -_dot(np.take(wi, s, axis=0), axis)
+            blend = take(_light_array(lights, "omni_spot_blend"), ls)
+            g[s] *= spot_factor(cos_axis, np.take(cos_half, s), blend)
+    else:
+        # emitter cosine max(0, dot(n_l, -wi))
+        n_l = take(_light_array(lights, "oriented_normal"), light_idx)
+        cos_l = _dot(n_l, wi)
+        np.negative(cos_l, out=cos_l)
+        np.maximum(cos_l, 0, out=cos_l)
+        g *= cos_l
+    mg = material_term(points, point_idx, wi)
+    mg *= g[:, None]
+    return mg, wi, dist
