@@ -34,7 +34,7 @@ SINK = 0.01                     # boxes on the floor start at z = -SINK
 
 # fixed totals so that images stay similarly bright for any light count
 TOTAL_OMNI_INTENSITY = np.array([40.0, 37.0, 32.0])         # W/sr, sum over lights
-AREA_PANEL_RADIANCE = np.array([14.0, 13.5, 12.0])          # W/(sr m^2) per panel
+AREA_PANEL_RADIANCE = np.array([21.0, 20.0, 18.0])          # W/(sr m^2) per panel
 
 # material table shared by the rooms: name -> (diffuse, specular, exponent)
 _MATERIALS = {
