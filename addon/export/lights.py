@@ -1,0 +1,306 @@
+"""Blender lights -> the three light groups of ``lightcuts_core.scene.Scene``.
+
+``export_lights(depsgraph, light_budget, seed)`` walks the evaluated
+depsgraph's object instances (lights can be instanced by collection
+instances, particle systems and geometry nodes) and converts every light with
+Blender's conventions *as Cycles renders them*. Each rule below was measured
+against Cycles 5.0.1 (bpy 5.0.1, CPU, direct light only, Gaussian 0.01 px
+pixel filter) on a white Lambert floor, by comparing the Cycles pixels with
+the analytic / numerically integrated irradiance (ratio = Cycles / formula;
+the 64-256 spp noise of those single-light renders was < 0.3 %):
+
+Common to every type
+- colour = ``light.color`` (x ``light.temperature_color``, the blackbody
+  colour Blender computes, when ``use_temperature``; Cycles applies exactly
+  that factor: ratio per channel 1.0000 at 3000 K),
+- power P = ``energy * 2 ** exposure`` (W; W/m^2 for suns).
+- A light whose power or colour is zero or negative is skipped with a warning
+  naming it (Cycles would subtract light for a negative power; the core
+  cannot, and a zero light is useless).
+
+Point (``omni_*``, cos_half = -2, i.e. no cone)
+- I = colour * P / (4 pi) W/sr                   measured ratio 0.99997
+- ``normalize`` off: I = colour * P / pi for radius 0 (ratio 3.99989 against
+  P / (4 pi)) and colour * P * r^2 for radius r > 0 (ratio 0.12566 = 4 pi r^2
+  at r = 0.1, 0.50264 at r = 0.2): i.e. I = P/(4 pi) * 4 * (pi r^2 or 1).
+- radius (``shadow_soft_size``) > 0: exported as a point of the same power at
+  the centre (Cycles makes a sphere light: the same far field, ratio 0.99997
+  at r = 0.1 m, 1 m away, soft falloff off; soft shadows and, with
+  ``use_soft_falloff``, a dimmer near field, e.g. 0.9914 at r = 0.05 m in a
+  room -- see shared/reference/MEASURED.md -- are not reproduced).
+Spot (``omni_*`` with a cone)
+- I = colour * P / (4 pi) inside the cone, the same as a point of that power
+  (measured ratio 0.99997; normalize off x4 like the point light).
+- axis = the light's -Z; ``omni_spot_cos_half = cos(spot_size / 2)``
+  (``spot_size`` is the full cone angle); ``omni_spot_blend = spot_blend``:
+  Cycles' smoothstep((cos - cos_half) / ((1 - cos_half) blend)), the core's
+  formula. ``use_square`` is approximated by the round cone (warning).
+Area (``oriented_*``): SQUARE, RECTANGLE, DISK, ELLIPSE
+- a one-sided Lambertian emitter on the light's -Z side, of radiance
+  L = colour * P / (pi A) W/(sr m^2) with A the world-space area (object
+  scale included: size * |X axis|, size_y * |Y axis|; A = u v for
+  rectangles, pi u v / 4 for disks and ellipses). Measured ratios
+  (integrated over the emitter, 1 m above the floor): rectangle 0.99994,
+  disk 0.99994, ellipse 0.99994.
+- ``normalize`` off: L = colour * P / pi whatever the area (ratio 0.69996 for
+  a 0.7 m square = A, 0.49997 for a 1 x 0.5 m rectangle).
+- stratified over the surface into n oriented lights of L A / n each
+  (``lightcuts_core.conversions.area_light_to_oriented``).
+- ``spread`` < 180 deg is not modelled: the light keeps the full cosine
+  lobe of the same radiance (a warning names it).
+Sun (``directional_*``)
+- irradiance on a plane facing the sun's central direction = colour * P
+  (W/m^2): measured 0.99999 (angle 0, 30 deg incidence) and 1.00002 for a
+  30 deg wide sun at normal incidence. ``sun_to_directional`` spreads E over
+  a cone of directions and so delivers E * mean(cos) on that plane; the
+  export divides by mean(cos) = (1 + cos(angle/2)) / 2 to keep Cycles' value.
+- ``normalize`` off: E = colour * P * pi sin^2(angle/2) for angle > 0 (ratio
+  0.78540 for 60 deg, 0.02386 for 10 deg), colour * P at angle 0 (0.99999).
+- direction = the light's +Z (pointing from the scene to the sun).
+
+Budget: every point/spot light is one omni light and a sun of angle 0 one
+directional light, outside the budget. ``light_budget`` samples are shared
+among area lights and suns with an angle: suns get an equal share each
+(``SUN_SHARE`` of a light's worth at least ``MIN_SAMPLES``), and the area
+lights split the rest in proportion to their emitted power (luminance of
+colour x P for normalised lights, of pi L A otherwise), at least
+``MIN_SAMPLES`` each (the budget is exceeded, with a warning, only when it
+cannot give every light its minimum).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from lightcuts_core import conversions
+
+LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
+
+# fewest samples an area light or a soft sun gets
+MIN_SAMPLES = 4
+
+AREA_SHAPES = ("SQUARE", "RECTANGLE", "DISK", "ELLIPSE")
+
+_KEYS_3 = ("omni_position", "omni_intensity", "omni_spot_axis", "oriented_position",
+           "oriented_normal", "oriented_intensity", "directional_direction",
+           "directional_irradiance")
+_KEYS_1 = ("omni_spot_cos_half", "omni_spot_blend")
+
+
+def empty_light_arrays() -> dict:
+    """Every light field of Scene, empty (float32, (0,3) / (0,))."""
+    arrays = {k: np.zeros((0, 3), np.float32) for k in _KEYS_3}
+    arrays.update({k: np.zeros(0, np.float32) for k in _KEYS_1})
+    return arrays
+
+
+def light_colour(light) -> np.ndarray:
+    """RGB factor: colour x blackbody colour (if use_temperature)."""
+    colour = np.array(light.color[:3], np.float64)
+    if getattr(light, "use_temperature", False):
+        colour = colour * np.array(light.temperature_color[:3], np.float64)
+    return colour
+
+
+def light_power(light) -> float:
+    """energy * 2**exposure (W, or W/m^2 for a sun)."""
+    return float(light.energy) * 2.0 ** float(getattr(light, "exposure", 0.0))
+
+
+def _unit(v):
+    v = np.asarray(v, np.float64)
+    n = float(np.linalg.norm(v))
+    return v / n if n > 1e-30 else None
+
+
+def _instance_name(inst, ob) -> str:
+    if getattr(inst, "is_instance", False) and getattr(inst, "parent", None) is not None:
+        return f"'{ob.name}' (instanced by '{inst.parent.name}')"
+    return f"'{ob.name}'"
+
+
+def _node_warning(light, name):
+    """Light node trees are ignored; warn when one changes anything."""
+    if not getattr(light, "use_nodes", False) or light.node_tree is None:
+        return None
+    for node in light.node_tree.nodes:
+        if node.bl_idname in ("ShaderNodeOutputLight",):
+            continue
+        if node.bl_idname == "ShaderNodeEmission":
+            col = tuple(node.inputs["Color"].default_value)[:3]
+            strength = node.inputs["Strength"].default_value
+            linked = any(s.is_linked for s in node.inputs)
+            if linked or abs(strength - 1.0) > 1e-6 or any(abs(c - 1.0) > 1e-6 for c in col):
+                return f"Light {name}: its shader nodes are ignored (only colour, power and temperature are used)"
+            continue
+        return f"Light {name}: its shader nodes are ignored (only colour, power and temperature are used)"
+    return None
+
+
+def area_light_size(light, matrix):
+    """World-space (u axis (3,), v axis (3,) unit, size_u, size_v) of an area
+    light: Cycles scales the sizes by the object's X/Y axis lengths."""
+    x = matrix[:3, 0]
+    y = matrix[:3, 1]
+    sx, sy = float(np.linalg.norm(x)), float(np.linalg.norm(y))
+    size_u = float(light.size)
+    size_v = float(light.size_y) if light.shape in ("RECTANGLE", "ELLIPSE") else size_u
+    return x / max(sx, 1e-30), y / max(sy, 1e-30), size_u * sx, size_v * sy
+
+
+def _allocate(weights: np.ndarray, total: int, minimum: int) -> np.ndarray:
+    """Integer counts >= minimum, summing to max(total, minimum*len), in
+    proportion to weights (largest remainder)."""
+    k = len(weights)
+    if k == 0:
+        return np.zeros(0, np.int64)
+    counts = np.full(k, minimum, np.int64)
+    rest = total - minimum * k
+    if rest <= 0:
+        return counts
+    w = np.maximum(np.asarray(weights, np.float64), 0)
+    w = w / w.sum() if w.sum() > 0 else np.full(k, 1.0 / k)
+    share = w * rest
+    base = np.floor(share).astype(np.int64)
+    left = rest - int(base.sum())
+    if left > 0:
+        order = np.argsort(-(share - base), kind="stable")
+        base[order[:left]] += 1
+    return counts + base
+
+
+def _seed_for(seed: int, index: int) -> int:
+    return int(np.random.SeedSequence([int(seed) & 0xFFFFFFFF, index]).generate_state(1)[0])
+
+
+def export_lights(depsgraph, light_budget: int, seed: int):
+    """Convert every light instance of an evaluated depsgraph.
+
+    Returns (arrays, warnings): ``arrays`` holds every ``omni_*``,
+    ``oriented_*`` and ``directional_*`` field of Scene (float32, empty groups
+    shaped (0,3) / (0,)); ``warnings`` are messages naming the light.
+    """
+    warnings: list[str] = []
+    omni = []          # (position, intensity, axis, cos_half, blend)
+    areas = []         # dicts
+    suns = []          # dicts
+    for inst in depsgraph.object_instances:
+        ob = inst.object
+        if ob is None or ob.type != "LIGHT":
+            continue
+        light = ob.data
+        # copy now: the instance iterator reuses its matrix
+        matrix = np.array(inst.matrix_world, dtype=np.float64)
+        name = _instance_name(inst, ob)
+        colour = light_colour(light)
+        power = light_power(light)
+        if not (power > 0) or not np.all(np.isfinite(colour)) or not (colour.max() > 0):
+            what = f"power {power:g} W" if not power > 0 else f"colour {tuple(round(c, 4) for c in colour)}"
+            warnings.append(f"Light {name}: skipped, {what} (only positive light is supported)")
+            continue
+        if np.any(colour < 0):
+            warnings.append(f"Light {name}: negative colour channels clamped to 0")
+            colour = np.maximum(colour, 0.0)
+        w = _node_warning(light, name)
+        if w:
+            warnings.append(w)
+        normalize = bool(getattr(light, "normalize", True))
+        position = matrix[:3, 3].copy()
+        kind = light.type
+        if kind in ("POINT", "SPOT"):
+            intensity = colour * power / (4.0 * math.pi)
+            radius = float(light.shadow_soft_size)
+            if not normalize:
+                intensity = intensity * 4.0 * (math.pi * radius * radius if radius > 0 else 1.0)
+            if kind == "SPOT":
+                axis = _unit(-matrix[:3, 2])
+                if axis is None:
+                    warnings.append(f"Light {name}: degenerate transform, skipped")
+                    continue
+                cos_half = math.cos(0.5 * float(light.spot_size))
+                cos_half = min(cos_half, 1.0 - 1e-6)
+                blend = min(max(float(light.spot_blend), 0.0), 1.0)
+                if getattr(light, "use_square", False):
+                    warnings.append(f"Light {name}: square spot approximated by a round cone")
+                omni.append((position, intensity, axis, cos_half, blend))
+            else:
+                omni.append((position, intensity, np.array([0.0, 0.0, -1.0]), -2.0, 0.0))
+        elif kind == "AREA":
+            shape = light.shape
+            if shape not in AREA_SHAPES:
+                warnings.append(f"Light {name}: unknown area shape {shape!r}, skipped")
+                continue
+            u_axis, v_axis, size_u, size_v = area_light_size(light, matrix)
+            normal = _unit(-matrix[:3, 2])
+            if normal is None or not (size_u > 0 and size_v > 0):
+                warnings.append(f"Light {name}: zero size or degenerate transform, skipped")
+                continue
+            area = conversions.area_of_shape(shape, size_u, size_v)
+            radiance = colour * power / math.pi
+            if normalize:
+                radiance = radiance / area
+            spread = float(getattr(light, "spread", math.pi))
+            if spread < math.pi - 1e-4:
+                warnings.append(f"Light {name}: spread {math.degrees(spread):.1f} deg is not supported, "
+                                "rendered with the full 180 deg cosine lobe")
+            areas.append(dict(name=name, center=position, normal=normal, u_axis=u_axis,
+                              size_u=size_u, size_v=size_v, shape=shape, radiance=radiance,
+                              weight=float(LUMINANCE @ radiance) * math.pi * area))
+        elif kind == "SUN":
+            direction = _unit(matrix[:3, 2])
+            if direction is None:
+                warnings.append(f"Light {name}: degenerate transform, skipped")
+                continue
+            angle = min(max(float(light.angle), 0.0), math.pi)
+            half = 0.5 * angle
+            irradiance = colour * power
+            if not normalize and angle > 0:
+                irradiance = irradiance * math.pi * math.sin(half) ** 2
+            if angle > 0:
+                irradiance = irradiance / (0.5 * (1.0 + math.cos(half)))   # 1/mean(cos) over the cap
+            suns.append(dict(name=name, direction=direction, angle=angle, irradiance=irradiance))
+        else:
+            warnings.append(f"Light {name}: unsupported light type {kind!r}, skipped")
+
+    # -- budget ---------------------------------------------------------------
+    budget = max(int(light_budget), 0)
+    soft_suns = [s for s in suns if s["angle"] > 0]
+    n_sampled = len(areas) + len(soft_suns)
+    counts_area = np.zeros(len(areas), np.int64)
+    count_sun = 0
+    if n_sampled:
+        minimum = MIN_SAMPLES
+        if budget < minimum * n_sampled:
+            warnings.append(f"Light budget {budget} is below {minimum} samples for each of the "
+                            f"{n_sampled} area/sun lights: using {minimum * n_sampled}")
+        # each soft sun counts as one light of average weight
+        per_light = max(budget // n_sampled, minimum)
+        count_sun = per_light if soft_suns else 0
+        area_total = max(budget - count_sun * len(soft_suns), minimum * len(areas))
+        counts_area = _allocate(np.array([a["weight"] for a in areas]), area_total, minimum)
+
+    # -- conversion -------------------------------------------------------------
+    arrays = empty_light_arrays()
+    if omni:
+        arrays["omni_position"] = np.array([o[0] for o in omni], np.float32)
+        arrays["omni_intensity"] = np.array([o[1] for o in omni], np.float32)
+        arrays["omni_spot_axis"] = np.array([o[2] for o in omni], np.float32)
+        arrays["omni_spot_cos_half"] = np.array([o[3] for o in omni], np.float32)
+        arrays["omni_spot_blend"] = np.array([o[4] for o in omni], np.float32)
+    if areas:
+        parts = [conversions.area_light_to_oriented(
+            a["center"], a["normal"], a["u_axis"], a["size_u"], a["size_v"], a["shape"],
+            a["radiance"], int(n), _seed_for(seed, i)) for i, (a, n) in enumerate(zip(areas, counts_area))]
+        for key, k in (("oriented_position", 0), ("oriented_normal", 1), ("oriented_intensity", 2)):
+            arrays[key] = np.ascontiguousarray(np.concatenate([p[k] for p in parts]), np.float32)
+    if suns:
+        parts = []
+        for i, s in enumerate(suns):
+            n = count_sun if s["angle"] > 0 else 1
+            parts.append(conversions.sun_to_directional(s["direction"], s["angle"], s["irradiance"],
+                                                        n, _seed_for(seed, 1_000_000 + i)))
+        arrays["directional_direction"] = np.ascontiguousarray(np.concatenate([p[0] for p in parts]), np.float32)
+        arrays["directional_irradiance"] = np.ascontiguousarray(np.concatenate([p[1] for p in parts]), np.float32)
+    return arrays, warnings
