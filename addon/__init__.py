@@ -1,0 +1,42 @@
+"""Lightcuts: a many-light render engine for Blender (direct light).
+
+The extension package. In an installed extension this package is
+``bl_ext.<repo>.lightcuts``; in development (``pip install -e .``) it is
+importable as ``lightcuts_addon``. Relative imports only inside it; the
+renderer itself is the ``lightcuts_core`` package.
+"""
+
+bl_info = {
+    "name": "Lightcuts",
+    "author": "Lightcuts contributors",
+    "version": (0, 1, 0),
+    "blender": (4, 2, 0),
+    "location": "Render Properties > Render Engine > Lightcuts",
+    "description": "Lightcuts many-light renderer (Walter et al. 2005) for direct light",
+    "category": "Render",
+    "support": "COMMUNITY",
+}
+
+from . import engine, properties, ui  # noqa: E402
+
+_registered = False
+
+
+def register():
+    global _registered
+    if _registered:
+        return
+    properties.register()
+    engine.register()
+    ui.register()
+    _registered = True
+
+
+def unregister():
+    global _registered
+    if not _registered:
+        return
+    ui.unregister()
+    engine.unregister()
+    properties.unregister()
+    _registered = False

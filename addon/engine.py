@@ -1,0 +1,179 @@
+"""The Lightcuts RenderEngine: export, render with lightcuts_core, write passes."""
+
+from __future__ import annotations
+
+import time
+import traceback
+
+import bpy
+import numpy as np
+
+from .passes import EXTRA_PASSES, enabled_passes, pass_pixels
+
+# What the last render did (read by the command line tool and the tests):
+# stats, reports, the exported scene and the core's result.
+LAST_RENDER: dict = {}
+
+
+def core_render(scene, settings, progress=None, cancel=None):
+    """lightcuts_core.render.render (a seam so tests can observe the call)."""
+    from lightcuts_core.render import render
+    return render(scene, settings, progress=progress, cancel=cancel)
+
+
+def make_settings(props):
+    """scene.lightcuts -> lightcuts_core.render.RenderSettings."""
+    from lightcuts_core.render import RenderSettings
+    return RenderSettings(
+        error=float(props.error), max_cut=int(props.max_cut), spp=int(props.spp),
+        threads=int(props.threads) or None, seed=int(props.seed))
+
+
+class LightcutsRenderEngine(bpy.types.RenderEngine):
+    bl_idname = "LIGHTCUTS"
+    bl_label = "Lightcuts"
+    bl_use_preview = False
+    bl_use_postprocess = True
+    bl_use_shading_nodes_custom = False  # use Blender's shader nodes
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._reports: list = []
+
+    # -- passes ----------------------------------------------------------------
+    def update_render_passes(self, scene=None, renderlayer=None):
+        self.register_pass(scene, renderlayer, "Combined", 4, "RGBA", 'COLOR')
+        for p in enabled_passes(renderlayer):
+            self.register_pass(scene, renderlayer, p.name, p.channels, p.chan_id, p.kind)
+
+    # -- reports ---------------------------------------------------------------
+    def _report(self, level: str, message: str) -> None:
+        self._reports.append((level, message))
+        self.report({level}, message)
+
+    # -- render ----------------------------------------------------------------
+    def render(self, depsgraph):
+        from .export import ExportError
+        from .export.scene import export_scene
+
+        global LAST_RENDER
+        self._reports = []
+        LAST_RENDER = {"reports": self._reports, "stats": {}, "scene": None, "result": None,
+                       "cancelled": False, "error": None}
+        scene = depsgraph.scene
+        props = scene.lightcuts
+        t_start = time.perf_counter()
+
+        if scene.render.use_border:
+            self._report('WARNING', "Render region (border) is ignored: rendering the full frame")
+
+        self.update_stats("", "Lightcuts | exporting scene")
+        try:
+            exported = export_scene(depsgraph, props)
+        except ExportError as exc:
+            return self._fail(str(exc))
+        except Exception as exc:  # never a traceback in the user's face
+            traceback.print_exc()
+            return self._fail(f"Scene export failed: {type(exc).__name__}: {exc}")
+        for message in exported.warnings:
+            self._report('WARNING', message)
+        lc_scene = exported.scene
+        LAST_RENDER["scene"] = lc_scene
+        LAST_RENDER["export_stats"] = exported.stats
+        t_export = time.perf_counter() - t_start
+        if self.test_break():
+            LAST_RENDER["cancelled"] = True
+            return
+
+        width, height = lc_scene.width, lc_scene.height
+        layer_name = depsgraph.view_layer.name
+        pass_names = ["Combined"] + [p.name for p in enabled_passes(depsgraph.view_layer)]
+        n_lights = lc_scene.n_lights
+        t_render = time.perf_counter()
+
+        def progress(fraction, tile=None, result=None):
+            self.update_progress(min(max(float(fraction), 0.0), 1.0))
+            partial = result if result is not None else getattr(tile, "result", None)
+            if tile is not None and partial is not None:
+                self._write(partial, layer_name, pass_names, width, height,
+                            (tile.x0, tile.y0, tile.x1, tile.y1))
+            cut = _cut_mean(partial)
+            self.update_stats("", _stats_line(n_lights, cut, time.perf_counter() - t_start))
+
+        try:
+            settings = make_settings(props)
+            self.update_stats("", _stats_line(n_lights, None, time.perf_counter() - t_start))
+            result = core_render(lc_scene, settings, progress=progress, cancel=self.test_break)
+        except Exception as exc:
+            traceback.print_exc()
+            return self._fail(f"Render failed: {type(exc).__name__}: {exc}")
+        elapsed = time.perf_counter() - t_start
+
+        self._write(result, layer_name, pass_names, width, height, None)
+        stats = dict(getattr(result, "stats", {}) or {})
+        cut = _cut_mean(result)
+        stats.setdefault("lights", n_lights)
+        stats["time_export"] = t_export
+        stats["time_render"] = time.perf_counter() - t_render
+        stats["time_blender_total"] = elapsed
+        LAST_RENDER.update(result=result, stats=stats,
+                           cancelled=bool(getattr(result, "cancelled", False)))
+        self.update_progress(1.0)
+        self.update_stats("", _stats_line(stats.get("lights", n_lights), cut, elapsed)
+                          + (" | cancelled" if LAST_RENDER["cancelled"] else ""))
+
+    def _fail(self, message: str):
+        LAST_RENDER["error"] = message
+        self._report('ERROR', message)
+
+    def _write(self, result, layer_name, pass_names, width, height, region):
+        """Write ``pass_names`` of a core result: a region (x0, y0, x1, y1,
+        core top-down pixel bounds) or the whole frame."""
+        if region is None:
+            x0, y0, x1, y1 = 0, 0, width, height
+        else:
+            x0, y0, x1, y1 = (int(v) for v in region)
+        w, h = x1 - x0, y1 - y0
+        if w <= 0 or h <= 0:
+            return
+        # Blender's rows count from the bottom.
+        render_result = self.begin_result(x0, height - y1, w, h, layer=layer_name)
+        try:
+            layer = render_result.layers[0]
+            for name in pass_names:
+                bpass = layer.passes.get(name) if hasattr(layer.passes, "get") else None
+                if bpass is None:
+                    bpass = next((p for p in layer.passes if p.name == name), None)
+                if bpass is None:
+                    continue
+                pixels = pass_pixels(result, name, y0, y1, x0, x1)
+                if pixels is None:
+                    continue
+                bpass.rect.foreach_set(pixels)
+        finally:
+            self.end_result(render_result)
+
+
+def _cut_mean(result):
+    if result is None:
+        return None
+    stats = getattr(result, "stats", None) or {}
+    if "cut_mean" in stats:
+        return float(stats["cut_mean"])
+    cut = getattr(result, "cut_size", None)
+    if cut is not None and cut.size and np.any(cut > 0):
+        return float(cut[cut > 0].mean())
+    return None
+
+
+def _stats_line(n_lights, cut_mean, seconds) -> str:
+    cut = "-" if cut_mean is None else f"{cut_mean:.0f}"
+    return f"Lightcuts | {n_lights} lights | avg cut {cut} | {seconds:.1f} s"
+
+
+def register():
+    bpy.utils.register_class(LightcutsRenderEngine)
+
+
+def unregister():
+    bpy.utils.unregister_class(LightcutsRenderEngine)

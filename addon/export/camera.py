@@ -1,0 +1,102 @@
+"""The active camera -> the core's camera fields.
+
+The core's convention (docs/ARCHITECTURE.md): the camera looks down its local
+-Z with +Y up; ``camera_fov`` is the full angle across the *larger* image
+dimension, ``camera_ortho_scale`` the extent across the larger dimension and
+``camera_shift`` is in units of the larger dimension. Blender measures the
+sensor, the ortho scale and the shift across the *sensor-fit* dimension
+(AUTO = the larger one), so HORIZONTAL/VERTICAL fits are converted here.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import ExportError
+
+
+def render_resolution(scene) -> tuple[int, int]:
+    """Pixel resolution of the render (resolution_percentage applied the way
+    Blender does it)."""
+    r = scene.render
+    width = max(1, (r.resolution_x * r.resolution_percentage) // 100)
+    height = max(1, (r.resolution_y * r.resolution_percentage) // 100)
+    return int(width), int(height)
+
+
+def _fit_is_horizontal(sensor_fit: str, width_aspect: float, height_aspect: float) -> bool:
+    if sensor_fit == 'HORIZONTAL':
+        return True
+    if sensor_fit == 'VERTICAL':
+        return False
+    return width_aspect >= height_aspect
+
+
+def export_camera(scene, width: int, height: int, camera_object=None) -> tuple[dict, list[str]]:
+    """Camera fields of a Scene (keyword arguments) and warnings.
+
+    ``scene`` is the evaluated scene (``depsgraph.scene``); the camera is
+    ``scene.camera`` unless ``camera_object`` is given. Raises ExportError
+    when there is no usable camera.
+    """
+    warnings: list[str] = []
+    ob = camera_object if camera_object is not None else scene.camera
+    if ob is None:
+        raise ExportError("No camera: set an active camera in Scene Properties > Scene > Camera")
+    if ob.type != 'CAMERA':
+        raise ExportError(f"The active camera '{ob.name}' is a {ob.type.lower()} object, not a camera")
+    cam = ob.data
+
+    m = np.array(ob.matrix_world, dtype=np.float64)
+    if not np.all(np.isfinite(m)):
+        raise ExportError(f"Camera '{ob.name}': its transform contains NaN or infinite values")
+    rot = m[:3, :3]
+    lengths = np.linalg.norm(rot, axis=0)
+    if np.any(lengths < 1e-12):
+        raise ExportError(f"Camera '{ob.name}': its transform is singular (zero scale)")
+    camera_to_world = np.eye(4)
+    camera_to_world[:3, :3] = rot / lengths  # scale removed, columns unit
+    camera_to_world[:3, 3] = m[:3, 3]
+
+    r = scene.render
+    aspect_x = float(r.pixel_aspect_x)
+    aspect_y = float(r.pixel_aspect_y)
+    if abs(aspect_x - aspect_y) > 1e-6:
+        warnings.append("Camera: non-square pixel aspect is not supported; rendering square pixels")
+        aspect_x = aspect_y = 1.0
+    w_extent = width * aspect_x
+    h_extent = height * aspect_y
+    larger = max(w_extent, h_extent)
+    horizontal = _fit_is_horizontal(cam.sensor_fit, w_extent, h_extent)
+    fit = w_extent if horizontal else h_extent
+    # Blender's sensor size for the fit dimension.
+    if cam.sensor_fit == 'VERTICAL':
+        sensor = cam.sensor_height
+    else:
+        sensor = cam.sensor_width
+    ratio = larger / fit  # >= 1 when the fit dimension is the smaller one
+
+    out = {
+        "camera_to_world": camera_to_world,
+        "clip_start": float(cam.clip_start),
+        "clip_end": float(cam.clip_end),
+        "width": int(width),
+        "height": int(height),
+        "camera_shift": np.array([cam.shift_x, cam.shift_y], np.float64) / ratio,
+    }
+    if cam.type == 'PERSP':
+        half_tan = 0.5 * sensor / cam.lens * ratio
+        out["camera_type"] = "PERSP"
+        out["camera_fov"] = 2.0 * math.atan(half_tan)
+    elif cam.type == 'ORTHO':
+        out["camera_type"] = "ORTHO"
+        out["camera_ortho_scale"] = float(cam.ortho_scale) * ratio
+    else:
+        warnings.append(f"Camera '{ob.name}': panoramic cameras are not supported; rendering as perspective")
+        out["camera_type"] = "PERSP"
+        out["camera_fov"] = 2.0 * math.atan(0.5 * sensor / cam.lens * ratio)
+    if out["camera_type"] == "PERSP" and not (0.0 < out["camera_fov"] < math.pi - 1e-6):
+        raise ExportError(f"Camera '{ob.name}': field of view out of range")
+    return out, warnings

@@ -1,0 +1,147 @@
+"""Assemble the evaluated depsgraph into a validated ``lightcuts_core.scene.Scene``."""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+from lightcuts_core.scene import Scene, SceneError
+
+from . import ExportError
+from .camera import export_camera, render_resolution
+from .materials import MaterialTable
+from .mesh import GEOMETRY_TYPES, export_meshes
+
+LIGHT_GROUPS = {
+    "omni": ("omni_position", "omni_intensity", "omni_spot_axis", "omni_spot_cos_half",
+             "omni_spot_blend"),
+    "oriented": ("oriented_position", "oriented_normal", "oriented_intensity"),
+    "directional": ("directional_direction", "directional_irradiance"),
+}
+_VECTOR_FIELDS = {"omni_position", "omni_intensity", "omni_spot_axis", "oriented_position",
+                  "oriented_normal", "oriented_intensity", "directional_direction",
+                  "directional_irradiance"}
+
+
+@dataclasses.dataclass
+class ExportResult:
+    scene: Scene
+    warnings: list
+    stats: dict  # triangles, instances, lights per group, time_<part> seconds
+
+
+def _empty_field(name):
+    return np.zeros((0, 3) if name in _VECTOR_FIELDS else (0,), np.float32)
+
+
+def _light_arrays(arrays: dict | None, fields) -> dict:
+    out = {}
+    for name in fields:
+        value = None if arrays is None else arrays.get(name)
+        out[name] = _empty_field(name) if value is None else np.asarray(value, np.float32)
+    return out
+
+
+def _zero_power_lights(depsgraph) -> list[str]:
+    """Names of lights whose power (energy) is zero or negative."""
+    names = []
+    for inst in depsgraph.object_instances:
+        ob = inst.object
+        if ob.type == 'LIGHT' and ob.data.energy <= 0:
+            names.append(ob.name)
+    return names
+
+
+def export_scene(depsgraph, settings=None, width: int | None = None,
+                 height: int | None = None) -> ExportResult:
+    """Export ``depsgraph`` (evaluated, render mode when called by the
+    engine). ``settings`` is ``scene.lightcuts`` (light_budget, seed), default
+    taken from the scene. Raises ExportError with a user-facing message."""
+    from . import lights as lights_module  # written beside this module
+    from . import world as world_module
+
+    scene = depsgraph.scene
+    if settings is None:
+        settings = scene.lightcuts
+    if width is None or height is None:
+        width, height = render_resolution(scene)
+    warnings: list[str] = []
+    stats: dict = {}
+
+    objects = list(depsgraph.objects)
+    if not objects:
+        raise ExportError("Empty scene: there are no objects to render")
+
+    t0 = time.perf_counter()
+    camera_fields, cam_warnings = export_camera(scene, width, height)
+    warnings += cam_warnings
+
+    t1 = time.perf_counter()
+    materials = MaterialTable()
+    meshes = export_meshes(depsgraph, materials)
+    warnings += meshes.warnings
+    warnings += materials.warnings
+    t2 = time.perf_counter()
+    stats.update({k: v for k, v in meshes.stats.items()})
+    if meshes.tri_vertices.shape[0] == 0:
+        kinds = sorted({ob.type.lower() for ob in objects if ob.type not in GEOMETRY_TYPES})
+        found = f" (found only: {', '.join(kinds)})" if kinds else ""
+        raise ExportError("Nothing to render: the scene has no visible mesh, curve, text or "
+                          f"metaball geometry{found}")
+
+    budget = int(settings.light_budget)
+    seed = int(settings.seed)
+    light_arrays, light_warnings = lights_module.export_lights(depsgraph, budget, seed)
+    warnings += list(light_warnings)
+    world_color, world_arrays, world_warnings = world_module.export_world(depsgraph, budget, seed)
+    warnings += list(world_warnings)
+    t3 = time.perf_counter()
+
+    zero = _zero_power_lights(depsgraph)
+    for name in zero:
+        if not any(f"'{name}'" in w for w in warnings):
+            warnings.append(f"Light '{name}': zero or negative power; ignored")
+
+    fields = {}
+    fields.update(_light_arrays(light_arrays, LIGHT_GROUPS["omni"]))
+    fields.update(_light_arrays(light_arrays, LIGHT_GROUPS["oriented"]))
+    lights_dir = _light_arrays(light_arrays, LIGHT_GROUPS["directional"])
+    world_dir = _light_arrays(world_arrays, LIGHT_GROUPS["directional"])
+    for name in LIGHT_GROUPS["directional"]:
+        fields[name] = np.concatenate([lights_dir[name], world_dir[name]]).astype(np.float32)
+
+    mat_diffuse, mat_specular, mat_exponent, mat_names = materials.arrays()
+    lc_scene = Scene(
+        tri_vertices=meshes.tri_vertices,
+        tri_normals=meshes.tri_normals,
+        tri_material=meshes.tri_material,
+        mat_diffuse=mat_diffuse,
+        mat_specular=mat_specular,
+        mat_exponent=mat_exponent,
+        world_color=np.asarray(world_color if world_color is not None else np.zeros(3),
+                               np.float32).reshape(3),
+        mat_names=mat_names,
+        **camera_fields,
+        **fields,
+    )
+    if lc_scene.n_lights == 0:
+        detail = f" ('{zero[0]}' has zero or negative power)" if zero else ""
+        raise ExportError("No lights: add a point, spot, area or sun light, or give the world "
+                          f"a non-black background{detail}")
+    removed = lc_scene.drop_degenerate_triangles()
+    if removed:
+        warnings.append(f"{removed} degenerate (zero-area) triangles were dropped")
+    if lc_scene.n_triangles == 0:
+        raise ExportError("Nothing to render: every triangle of the scene is degenerate")
+    try:
+        lc_scene.validate()
+    except SceneError as exc:
+        raise ExportError(f"Invalid scene: {exc}") from None
+    t4 = time.perf_counter()
+    stats.update(
+        lights=lc_scene.n_lights, omni=lc_scene.n_omni, oriented=lc_scene.n_oriented,
+        directional=lc_scene.n_directional, materials=len(mat_names),
+        time_camera=t1 - t0, time_meshes=t2 - t1, time_lights=t3 - t2,
+        time_assemble=t4 - t3, time_total=t4 - t0)
+    return ExportResult(lc_scene, warnings, stats)

@@ -1,0 +1,95 @@
+"""Scene and view layer settings: ``scene.lightcuts``, ``view_layer.lightcuts``."""
+
+import bpy
+from bpy.props import BoolProperty, FloatProperty, IntProperty, PointerProperty
+
+from .passes import EXTRA_PASSES
+
+
+class LightcutsRenderSettings(bpy.types.PropertyGroup):
+    """Render settings of the Lightcuts engine (``scene.lightcuts``)."""
+
+    error: FloatProperty(
+        name="Error Threshold",
+        description="Relative error allowed per light-tree node in a cut "
+                    "(Walter et al. use 0.02: 2%)",
+        default=0.02, min=0.0, max=1.0, soft_max=0.2, precision=3, step=0.1)
+    max_cut: IntProperty(
+        name="Max Cut",
+        description="Maximum number of nodes in a pixel's lightcut",
+        default=1000, min=1, soft_max=10000)
+    light_budget: IntProperty(
+        name="Light Budget",
+        description="How many point lights area lights, suns and the world are "
+                    "converted into (in total for the lights; the world gets the "
+                    "same budget of directional lights)",
+        default=4096, min=1, soft_max=65536)
+    spp: IntProperty(
+        name="Samples",
+        description="Camera samples per pixel",
+        default=1, min=1, soft_max=64)
+    seed: IntProperty(
+        name="Seed",
+        description="Seed of the light conversions and pixel samples",
+        default=0, min=0)
+    threads: IntProperty(
+        name="Threads",
+        description="Render threads (0 = all cores)",
+        default=0, min=0, soft_max=64)
+
+    @classmethod
+    def register(cls):
+        bpy.types.Scene.lightcuts = PointerProperty(
+            name="Lightcuts", description="Lightcuts render settings", type=cls)
+
+    @classmethod
+    def unregister(cls):
+        del bpy.types.Scene.lightcuts
+
+
+def _update_passes(self, context):
+    """Re-register the passes so the compositor's Render Layers node shows them."""
+    scene = self.id_data  # the Scene owning the view layer
+    path = self.path_from_id()  # 'view_layers["Name"].lightcuts'
+    view_layer = None
+    try:
+        view_layer = scene.path_resolve(path.rsplit(".", 1)[0])
+    except (ValueError, AttributeError):
+        view_layer = getattr(context, "view_layer", None)
+    if view_layer is not None:
+        view_layer.update_render_passes()
+
+
+def _pass_annotations():
+    return {
+        p.prop: BoolProperty(name=p.name, description=p.description,
+                             default=False, update=_update_passes)
+        for p in EXTRA_PASSES
+    }
+
+
+LightcutsViewLayerSettings = type(
+    "LightcutsViewLayerSettings",
+    (bpy.types.PropertyGroup,),
+    {
+        "__doc__": "Lightcuts render passes of a view layer (``view_layer.lightcuts``)",
+        "__annotations__": _pass_annotations(),
+    },
+)
+
+
+classes = (LightcutsRenderSettings, LightcutsViewLayerSettings)
+
+
+def register():
+    for cls in classes:
+        bpy.utils.register_class(cls)
+    bpy.types.ViewLayer.lightcuts = PointerProperty(
+        name="Lightcuts", description="Lightcuts render passes",
+        type=LightcutsViewLayerSettings)
+
+
+def unregister():
+    del bpy.types.ViewLayer.lightcuts
+    for cls in reversed(classes):
+        bpy.utils.unregister_class(cls)

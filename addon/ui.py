@@ -1,0 +1,130 @@
+"""Panels: Render Properties > Lightcuts, View Layer > Lightcuts Passes, and
+Blender's own camera, light, material and world panels made available to the
+engine (the way Blender's Hydra Storm add-on reuses them)."""
+
+import bpy
+
+from .engine import LightcutsRenderEngine
+from .passes import EXTRA_PASSES
+
+ENGINE = LightcutsRenderEngine.bl_idname
+
+
+class LightcutsPanel:
+    bl_space_type = 'PROPERTIES'
+    bl_region_type = 'WINDOW'
+    COMPAT_ENGINES = {ENGINE}
+
+    @classmethod
+    def poll(cls, context):
+        return context.engine in cls.COMPAT_ENGINES
+
+
+class LIGHTCUTS_RENDER_PT_settings(LightcutsPanel, bpy.types.Panel):
+    bl_idname = "LIGHTCUTS_RENDER_PT_settings"
+    bl_label = "Lightcuts"
+    bl_context = "render"
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        settings = context.scene.lightcuts
+
+        col = layout.column(align=True)
+        col.prop(settings, "error")
+        col.prop(settings, "max_cut")
+        col = layout.column(align=True)
+        col.prop(settings, "light_budget")
+        col = layout.column(align=True)
+        col.prop(settings, "spp")
+        col.prop(settings, "seed")
+        layout.prop(settings, "threads")
+
+
+class LIGHTCUTS_VIEWLAYER_PT_passes(LightcutsPanel, bpy.types.Panel):
+    bl_idname = "LIGHTCUTS_VIEWLAYER_PT_passes"
+    bl_label = "Lightcuts Passes"
+    bl_context = "view_layer"
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        settings = context.view_layer.lightcuts
+        col = layout.column(heading="Include", align=True)
+        for p in EXTRA_PASSES:
+            col.prop(settings, p.prop)
+
+
+classes = (LIGHTCUTS_RENDER_PT_settings, LIGHTCUTS_VIEWLAYER_PT_passes)
+
+
+# Built-in panels that apply to this engine. Those drawn for
+# 'BLENDER_RENDER' (generic: output, format, colour management, camera lens,
+# object data, ...) apply except the excluded ones; from EEVEE we borrow the
+# light, material surface and world surface panels, whose settings
+# (light type, colour, power, radius, shape, spot cone; the node tree) are
+# exactly what the export reads.
+EXCLUDE_PANELS = {
+    'RENDER_PT_stamp',
+    'RENDER_PT_post_processing',
+    'RENDER_PT_simplify',
+    'RENDER_PT_freestyle',
+    'DATA_PT_light',  # only the type selector; DATA_PT_EEVEE_light has it all
+    'DATA_PT_falloff_curve',
+    'NODE_DATA_PT_light',
+    'SCENE_PT_audio',
+}
+INCLUDE_EEVEE_PANELS = {
+    'DATA_PT_EEVEE_light',
+    'DATA_PT_spot',
+    'MATERIAL_PT_preview',
+    'EEVEE_MATERIAL_PT_context_material',
+    'EEVEE_MATERIAL_PT_surface',
+    'EEVEE_WORLD_PT_surface',
+}
+
+
+def _all_panel_classes():
+    seen = set()
+    stack = list(bpy.types.Panel.__subclasses__())
+    while stack:
+        cls = stack.pop()
+        if cls in seen:
+            continue
+        seen.add(cls)
+        stack.extend(cls.__subclasses__())
+        yield cls
+
+
+def get_panels():
+    """Built-in panel classes to show for the Lightcuts engine."""
+    for panel_cls in _all_panel_classes():
+        compat = getattr(panel_cls, "COMPAT_ENGINES", None)
+        if not isinstance(compat, set) or panel_cls in classes:
+            continue
+        name = panel_cls.__name__
+        if ('BLENDER_RENDER' in compat and name not in EXCLUDE_PANELS) or (
+                'BLENDER_EEVEE' in compat and name in INCLUDE_EEVEE_PANELS):
+            yield panel_cls
+
+
+_borrowed = []
+
+
+def register():
+    for cls in classes:
+        bpy.utils.register_class(cls)
+    for panel_cls in get_panels():
+        if ENGINE not in panel_cls.COMPAT_ENGINES:
+            panel_cls.COMPAT_ENGINES.add(ENGINE)
+            _borrowed.append(panel_cls)
+
+
+def unregister():
+    while _borrowed:
+        panel_cls = _borrowed.pop()
+        panel_cls.COMPAT_ENGINES.discard(ENGINE)
+    for cls in reversed(classes):
+        bpy.utils.unregister_class(cls)
