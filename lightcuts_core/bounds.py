@@ -177,15 +177,23 @@ def upper_bound_mg(kind: str, points: ShadingPoints, point_idx, bbox_min, bbox_m
     rlo, rhi = _rotated_box(take(points.frame_normal, point_idx), c, h, margin)
     cos_recv = _cos_ub(rlo, rhi)
     mat = take(points.diffuse, point_idx) * INV_PI
-    if take(points.glossy, point_idx).any():
-        rlo, rhi = _rotated_box(take(points.frame_mirror, point_idx), c, h, margin)
+    glossy = take(points.glossy, point_idx)
+    if glossy.any():
+        # glossy lobe about the mirror direction r, only for glossy points
+        if glossy.all():
+            g, rows, cg, hg, mg = slice(None), point_idx, c, h, margin
+        else:
+            g = np.flatnonzero(glossy)
+            rows = g if point_idx is None else np.take(point_idx, g)
+            cg, hg, mg = np.take(c, g, axis=0), np.take(h, g, axis=0), np.take(margin, g)
+        rlo, rhi = _rotated_box(take(points.frame_mirror, rows), cg, hg, mg)
         cos_lobe = _cos_ub(rlo, rhi)
         cos_lobe *= LOBE_INFLATE
         np.minimum(cos_lobe, 1, out=cos_lobe)
-        n = take(points.exponent, point_idx)
+        n = take(points.exponent, rows)
         lobe = powf(cos_lobe, n)
         lobe *= (n + 2) * INV_2PI
-        mat += take(points.specular, point_idx) * lobe[:, None]
+        mat[g] += take(points.specular, rows) * lobe[:, None]
     mat *= cos_recv[:, None]
 
     if kind == "directional":
@@ -196,7 +204,9 @@ def upper_bound_mg(kind: str, points: ShadingPoints, point_idx, bbox_min, bbox_m
     # Geometric term: d_min^2 from x to the box (per axis gap max(lo, -hi, 0))
     gap = np.maximum(lo, -hi)
     np.maximum(gap, 0, out=gap)
-    d2 = np.einsum("ij,ij->i", gap, gap)
+    d2 = gap[:, 0] * gap[:, 0]
+    d2 += gap[:, 1] * gap[:, 1]
+    d2 += gap[:, 2] * gap[:, 2]
     inside = d2 <= 0
     g = np.divide(BOUND_INFLATE, d2, out=np.zeros_like(d2), where=~inside)
     if kind == "oriented" and cone_axis is not None:
