@@ -50,14 +50,13 @@ class LightcutsRenderSettings(bpy.types.PropertyGroup):
 def _update_passes(self, context):
     """Re-register the passes so the compositor's Render Layers node shows them."""
     scene = self.id_data  # the Scene owning the view layer
-    path = self.path_from_id()  # 'view_layers["Name"].lightcuts'
-    view_layer = None
-    try:
-        view_layer = scene.path_resolve(path.rsplit(".", 1)[0])
-    except (ValueError, AttributeError):
-        view_layer = getattr(context, "view_layer", None)
-    if view_layer is not None:
-        view_layer.update_render_passes()
+    me = self.as_pointer()
+    for view_layer in getattr(scene, "view_layers", ()):
+        if view_layer.lightcuts.as_pointer() == me:
+            view_layer.update_render_passes()
+            return
+    if getattr(context, "view_layer", None) is not None:
+        context.view_layer.update_render_passes()
 
 
 def _pass_annotations():

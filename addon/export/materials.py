@@ -166,7 +166,8 @@ def convert_material(material) -> tuple[MaterialInfo, list[str]]:
     if material is None:
         return info, warnings
 
-    ntree = material.node_tree if getattr(material, "use_nodes", True) else None
+    # Blender 5.0 materials always have a node tree (use_nodes is deprecated).
+    ntree = material.node_tree
     if ntree is None:
         # Viewport display settings of a material without nodes.
         base = np.array(material.diffuse_color[:3], np.float32)

@@ -1,0 +1,135 @@
+"""Small scenes built with bpy for the add-on tests, and an independent
+(slow, RNA-based) reference of what Blender itself reports for them."""
+
+import math
+
+import bpy
+import numpy as np
+from mathutils import Matrix, Vector
+
+
+def link(obj, scene=None):
+    (scene or bpy.context.scene).collection.objects.link(obj)
+    return obj
+
+
+def add_camera(scene, location=(0.0, -8.0, 3.0), rotation=(math.radians(75), 0.0, 0.0), **data):
+    cam = bpy.data.cameras.new("Camera")
+    for key, value in data.items():
+        setattr(cam, key, value)
+    ob = link(bpy.data.objects.new("Camera", cam), scene)
+    ob.location = location
+    ob.rotation_euler = rotation
+    scene.camera = ob
+    return ob
+
+
+def add_point_light(scene, location=(1.0, -2.0, 4.0), energy=1000.0, name="Light"):
+    light = bpy.data.lights.new(name, 'POINT')
+    light.energy = energy
+    light.shadow_soft_size = 0.0
+    ob = link(bpy.data.objects.new(name, light), scene)
+    ob.location = location
+    return ob
+
+
+def grid_mesh(name, nx=4, ny=3, size=1.0, z=0.0, quads=True):
+    """A planar grid of nx*ny quads (or 2 triangles per cell)."""
+    xs = np.linspace(-size, size, nx + 1)
+    ys = np.linspace(-size, size, ny + 1)
+    gx, gy = np.meshgrid(xs, ys)
+    verts = np.stack([gx.ravel(), gy.ravel(), np.full(gx.size, z)], 1)
+    faces = []
+    for j in range(ny):
+        for i in range(nx):
+            a = j * (nx + 1) + i
+            quad = (a, a + 1, a + nx + 2, a + nx + 1)
+            if quads:
+                faces.append(quad)
+            else:
+                faces += [quad[:3], (quad[0], quad[2], quad[3])]
+    me = bpy.data.meshes.new(name)
+    me.from_pydata(verts.tolist(), [], faces)
+    me.update()
+    return me
+
+
+def box_mesh(name, size=0.5):
+    bpy_mesh = bpy.data.meshes.new(name)
+    s = size
+    v = [(-s, -s, -s), (s, -s, -s), (s, s, -s), (-s, s, -s),
+         (-s, -s, s), (s, -s, s), (s, s, s), (-s, s, s)]
+    f = [(0, 3, 2, 1), (4, 5, 6, 7), (0, 1, 5, 4), (1, 2, 6, 5), (2, 3, 7, 6), (3, 0, 4, 7)]
+    bpy_mesh.from_pydata(v, [], f)
+    bpy_mesh.update()
+    return bpy_mesh
+
+
+def diffuse_material(name, color=(0.8, 0.8, 0.8)):
+    mat = bpy.data.materials.new(name)  # has a node tree in Blender 5.0
+    nodes = mat.node_tree.nodes
+    for n in list(nodes):
+        nodes.remove(n)
+    out = nodes.new('ShaderNodeOutputMaterial')
+    bsdf = nodes.new('ShaderNodeBsdfDiffuse')
+    bsdf.inputs["Color"].default_value = (*color, 1.0)
+    mat.node_tree.links.new(bsdf.outputs[0], out.inputs["Surface"])
+    return mat
+
+
+def basic_scene(scene):
+    """A floor, a box, a camera and a point light."""
+    floor = link(bpy.data.objects.new("Floor", grid_mesh("Floor", 2, 2, size=5.0)), scene)
+    box = link(bpy.data.objects.new("Box", box_mesh("Box")), scene)
+    box.location = (0, 0, 0.5)
+    add_camera(scene)
+    add_point_light(scene)
+    return floor, box
+
+
+def blender_reference(depsgraph, skip=lambda ob: False):
+    """Triangles and world bounds as Blender reports them, through the RNA
+    ``loop_triangles`` of each evaluated instance (slow, independent of the
+    add-on's fast paths). Returns (n_triangles, lo (3,), hi (3,), corners
+    of the transformed bound boxes (N,3))."""
+    count = 0
+    points = []
+    boxes = []
+    for inst in depsgraph.object_instances:
+        ob = inst.object
+        if ob.type not in {'MESH', 'CURVE', 'FONT', 'SURFACE', 'META'} or not inst.show_self:
+            continue
+        if skip(ob):
+            continue
+        mw = Matrix(inst.matrix_world)
+        me = ob.to_mesh()
+        try:
+            tris = me.loop_triangles
+            if len(tris) == 0:
+                continue
+            count += len(tris)
+            co = np.array([tuple(mw @ v.co) for v in me.vertices])
+            used = np.unique(np.array([t.vertices[:] for t in tris]).ravel())
+            points.append(co[used])
+        finally:
+            ob.to_mesh_clear()
+        boxes.append(np.array([tuple(mw @ Vector(c)) for c in ob.bound_box]))
+    if not points:
+        return 0, np.zeros(3), np.zeros(3), np.zeros((0, 3))
+    allp = np.concatenate(points)
+    return count, allp.min(0), allp.max(0), np.concatenate(boxes)
+
+
+def render_lightcuts(scene=None, expect_error=False):
+    """bpy.ops.render.render() with the engine; returns the engine module's
+    LAST_RENDER record. With expect_error, returns (record, message)."""
+    from lightcuts_addon import engine
+    try:
+        bpy.ops.render.render()
+    except RuntimeError as exc:
+        if not expect_error:
+            raise
+        return engine.LAST_RENDER, str(exc)
+    if expect_error:
+        return engine.LAST_RENDER, None
+    return engine.LAST_RENDER

@@ -1,0 +1,32 @@
+"""Fixtures for the add-on tests (bpy module, headless): the add-on is
+registered once per session; each test builds its scene in code."""
+
+import os
+import sys
+
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+sys.path.insert(0, os.path.dirname(__file__))
+
+
+@pytest.fixture(scope="session")
+def addon():
+    import lightcuts_addon
+    lightcuts_addon.register()
+    yield lightcuts_addon
+    # Unregistered at interpreter exit by Blender; unregistering here would
+    # break other test modules sharing the session.
+
+
+@pytest.fixture
+def empty_scene(addon):
+    """A factory-empty file with the Lightcuts engine selected."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    scene.render.engine = 'LIGHTCUTS'
+    scene.render.resolution_x = 48
+    scene.render.resolution_y = 36
+    scene.render.resolution_percentage = 100
+    return scene

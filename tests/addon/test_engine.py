@@ -1,0 +1,91 @@
+"""The engine is registered and selectable; settings, panels and passes."""
+
+import bpy
+import pytest
+
+from blender_scenes import basic_scene
+
+
+def test_engine_registered_and_selectable(empty_scene):
+    from lightcuts_addon.engine import LightcutsRenderEngine
+    assert LightcutsRenderEngine.bl_idname == "LIGHTCUTS"
+    assert LightcutsRenderEngine.is_registered
+    scene = empty_scene
+    scene.render.engine = 'BLENDER_EEVEE'
+    scene.render.engine = 'LIGHTCUTS'
+    assert scene.render.engine == 'LIGHTCUTS'
+
+
+def test_legacy_bl_info(addon):
+    assert addon.bl_info["name"] == "Lightcuts"
+    assert addon.bl_info["blender"] == (4, 2, 0)
+
+
+def test_settings_defaults(empty_scene):
+    s = empty_scene.lightcuts
+    assert s.error == pytest.approx(0.02)
+    assert s.max_cut == 1000
+    assert s.light_budget == 4096
+    assert s.spp == 1 and s.threads == 0
+    s.error = 5.0  # clamped to max
+    assert s.error == pytest.approx(1.0)
+    vl = empty_scene.view_layers[0].lightcuts
+    assert not vl.use_pass_cut_size
+
+
+def test_render_settings_mapping(empty_scene):
+    pytest.importorskip("lightcuts_core.render")
+    from lightcuts_addon.engine import make_settings
+    props = empty_scene.lightcuts
+    props.error, props.max_cut, props.spp, props.seed, props.threads = 0.05, 50, 2, 7, 1
+    st = make_settings(props)
+    assert (st.error, st.max_cut, st.spp, st.seed, st.threads) == (pytest.approx(0.05), 50, 2, 7, 1)
+    props.threads = 0
+    assert make_settings(props).threads is None
+
+
+def test_builtin_panels_reused(addon):
+    import bl_ui.properties_data_camera as cam
+    import bl_ui.properties_data_light as light
+    import bl_ui.properties_material as mat
+    import bl_ui.properties_world as world
+    for panel in (cam.DATA_PT_lens, cam.DATA_PT_camera, light.DATA_PT_EEVEE_light, light.DATA_PT_spot,
+                  mat.EEVEE_MATERIAL_PT_surface, mat.EEVEE_MATERIAL_PT_context_material,
+                  world.EEVEE_WORLD_PT_surface, world.WORLD_PT_context_world):
+        assert 'LIGHTCUTS' in panel.COMPAT_ENGINES, panel.__name__
+    assert 'LIGHTCUTS' not in light.DATA_PT_EEVEE_light_shadow.COMPAT_ENGINES
+    from lightcuts_addon import ui
+    assert ui.LIGHTCUTS_RENDER_PT_settings.COMPAT_ENGINES == {'LIGHTCUTS'}
+    assert hasattr(bpy.types, "LIGHTCUTS_RENDER_PT_settings")
+    assert hasattr(bpy.types, "LIGHTCUTS_VIEWLAYER_PT_passes")
+
+
+def test_unregister_restores_panels(addon):
+    import bl_ui.properties_data_light as light
+    addon.unregister()
+    try:
+        assert 'LIGHTCUTS' not in light.DATA_PT_EEVEE_light.COMPAT_ENGINES
+        assert not hasattr(bpy.types.Scene, "lightcuts")
+    finally:
+        addon.register()
+    assert 'LIGHTCUTS' in light.DATA_PT_EEVEE_light.COMPAT_ENGINES
+
+
+def test_pass_toggles_reach_the_compositor(empty_scene):
+    scene = empty_scene
+    basic_scene(scene)
+    ng = bpy.data.node_groups.new("Comp", 'CompositorNodeTree')
+    scene.compositing_node_group = ng
+    rl = ng.nodes.new('CompositorNodeRLayers')
+    outputs = {s.name for s in rl.outputs if s.enabled}
+    assert "Cut Size" not in outputs
+    vl = scene.view_layers[0].lightcuts
+    vl.use_pass_cut_size = True
+    vl.use_pass_shadow_rays = True
+    vl.use_pass_error_bound = True
+    vl.use_pass_direct = True
+    outputs = {s.name for s in rl.outputs if s.enabled}
+    assert {"Cut Size", "Shadow Rays", "Error Bound", "Direct"} <= outputs
+    vl.use_pass_shadow_rays = False
+    outputs = {s.name for s in rl.outputs if s.enabled}
+    assert "Shadow Rays" not in outputs and "Cut Size" in outputs

@@ -1,0 +1,99 @@
+"""Passes: rendered through Blender, "Cut Size" and friends are in the
+multilayer EXR and on the compositor's Render Layers node, and equal the
+core's statistics for the same exported scene."""
+
+import bpy
+import numpy as np
+import pytest
+
+from blender_scenes import add_point_light, basic_scene, render_lightcuts
+
+oiio = pytest.importorskip("OpenImageIO")
+pytest.importorskip("lightcuts_core.render")
+
+
+def read_multilayer_exr(path):
+    """{channel name: (H,W) float32} of every part of a multi-part EXR."""
+    inp = oiio.ImageInput.open(str(path))
+    assert inp is not None, oiio.geterror()
+    channels = {}
+    try:
+        sub = 0
+        while inp.seek_subimage(sub, 0):
+            spec = inp.spec()
+            pixels = inp.read_image(sub, 0, 0, spec.nchannels, oiio.FLOAT)
+            pixels = np.asarray(pixels).reshape(spec.height, spec.width, spec.nchannels)
+            for c, name in enumerate(spec.channelnames):
+                channels[name] = pixels[..., c]
+            sub += 1
+    finally:
+        inp.close()
+    return channels
+
+
+def find(channels, pass_name, chan):
+    hits = [k for k in channels if k.endswith(f"{pass_name}.{chan}")]
+    assert hits, f"{pass_name}.{chan} not in {sorted(channels)}"
+    return channels[hits[0]]
+
+
+@pytest.fixture
+def rendered_exr(empty_scene, tmp_path):
+    scene = empty_scene
+    basic_scene(scene)
+    add_point_light(scene, location=(-2, -1, 3), energy=500, name="Light2")
+    vl = scene.view_layers[0].lightcuts
+    for prop in ("use_pass_cut_size", "use_pass_shadow_rays", "use_pass_error_bound",
+                 "use_pass_direct"):
+        setattr(vl, prop, True)
+    settings = scene.render.image_settings
+    settings.media_type = 'MULTI_LAYER_IMAGE'
+    settings.file_format = 'OPEN_EXR_MULTILAYER'
+    settings.color_depth = '32'
+    scene.render.filepath = str(tmp_path / "still.exr")
+    scene.lightcuts.error = 0.0  # tiny scene: every light refined, deterministic cut
+    from lightcuts_addon import engine
+    bpy.ops.render.render(write_still=True)
+    record = engine.LAST_RENDER
+    assert record["error"] is None, record["reports"]
+    path = tmp_path / "still.exr"
+    assert path.exists(), list(tmp_path.iterdir())
+    return scene, record, read_multilayer_exr(path)
+
+
+def test_cut_size_in_exr_equals_core_statistic(rendered_exr):
+    from lightcuts_addon.engine import make_settings
+    from lightcuts_core.render import render
+    scene, record, channels = rendered_exr
+    cut = find(channels, "Cut Size", "X")
+    assert cut.shape == (36, 48)
+    core = render(record["scene"], make_settings(scene.lightcuts))
+    np.testing.assert_array_equal(cut, core.cut_size)
+    assert cut.max() >= 1
+    np.testing.assert_array_equal(find(channels, "Shadow Rays", "X"), core.shadow_rays)
+    np.testing.assert_allclose(find(channels, "Error Bound", "X"), core.error_bound, atol=1e-6)
+    for i, c in enumerate("RGB"):
+        np.testing.assert_allclose(find(channels, "Combined", c), core.radiance[..., i],
+                                   rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(find(channels, "Direct", c), core.radiance[..., i],
+                                   rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(find(channels, "Combined", "A"), core.alpha)
+
+
+def test_stats_line_and_record(rendered_exr):
+    scene, record, channels = rendered_exr
+    stats = record["stats"]
+    assert stats["lights"] == 2
+    assert stats["cut_mean"] >= 1
+    assert stats["time_export"] >= 0
+
+
+def test_render_layers_node_outputs(rendered_exr):
+    scene, record, channels = rendered_exr
+    ng = bpy.data.node_groups.new("Compositing", 'CompositorNodeTree')
+    scene.compositing_node_group = ng
+    rl = ng.nodes.new('CompositorNodeRLayers')
+    rl.scene = scene
+    outputs = {s.name: s for s in rl.outputs if s.enabled}
+    for name in ("Image", "Cut Size", "Shadow Rays", "Error Bound", "Direct"):
+        assert name in outputs, sorted(outputs)
