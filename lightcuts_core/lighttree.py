@@ -51,6 +51,16 @@ KINDS = ("omni", "oriented", "directional")
 # R = 8..16 gives trees close to the exact greedy build).
 DEFAULT_RADIUS = 12
 
+# Below this many clusters every pair is a candidate (an (m, m) pass).
+DEFAULT_FULL_SEARCH = 256
+
+# Each iteration only mutual pairs whose metric is at most this quantile of
+# the clusters' nearest-neighbour metrics merge: expensive merges wait until
+# the cheap ones around them are done, closer to the greedy order (a cluster
+# whose best partner is outside the window would otherwise merge with a
+# worse one; the globally cheapest pair always qualifies, so it progresses).
+DEFAULT_MERGE_QUANTILE = 0.5
+
 # Weight given to a light whose intensity is all zero, so merging still works.
 _ZERO_WEIGHT = 1e-30
 
@@ -119,14 +129,25 @@ class LightTree:
 # Geometry helpers (vectorised)
 
 
+# Placement of the lights' bounding box inside the Morton cube, per axis (as
+# a fraction of the cube's side): irrational-ish offsets so that the cube's
+# split planes do not fall on the symmetry planes of regular layouts (a light
+# at the centre of a room would otherwise be cut by the top-level plane, its
+# halves far apart in Morton order).
+_MORTON_SIDE = 1.25
+_MORTON_OFFSET = np.array([0.0854, 0.1382, 0.0729])
+
+
 def _morton3_30(position: np.ndarray) -> np.ndarray:
     """(N,3) float -> (N,) uint32 30-bit Morton codes of the positions
-    quantised to 1024^3 cells of their bounding box."""
+    quantised to 1024^3 cells of a cube enclosing their bounding box (a cube,
+    so that flat or thin layouts keep their proximity)."""
     p = np.asarray(position, dtype=np.float64)
     lo = p.min(axis=0)
-    extent = p.max(axis=0) - lo
-    extent = np.where(extent > 0, extent, 1.0)
-    q = np.clip(((p - lo) / extent * 1024.0).astype(np.int64), 0, 1023).astype(np.uint32)
+    side = float((p.max(axis=0) - lo).max()) * _MORTON_SIDE
+    side = side if side > 0 else 1.0
+    origin = lo - _MORTON_OFFSET * side
+    q = np.clip(((p - origin) / side * 1024.0).astype(np.int64), 0, 1023).astype(np.uint32)
 
     def spread(v):  # 10 bits -> every third bit of 30
         v = (v | (v << 16)) & np.uint32(0x030000FF)
@@ -174,8 +195,8 @@ def _cone_union_angle(a1, t1, a2, t2):
 
 
 def _cone_union_angle_soa(a1, t1, a2, t2):
-    """Half-angle (M,) of the union of cones (a1 (3,M), t1 (M,)) and
-    (a2 (3,M), t2 (M,)); pi for the whole sphere. Used only for the metric
+    """Half-angle (...) of the union of cones (a1 (3,...), t1 (...)) and
+    (a2 (3,...), t2 (...)); pi for the whole sphere. Used only for the metric
     (the stored cones come from _cone_union), so arccos of the dot product
     is accurate enough."""
     alpha = np.arccos(np.clip(a1[0] * a2[0] + a1[1] * a2[1] + a1[2] * a2[2], -1.0, 1.0))
@@ -183,6 +204,22 @@ def _cone_union_angle_soa(a1, t1, a2, t2):
     t = np.where(alpha + t2 <= t1, t1, t)  # cone 2 inside cone 1
     t = np.where(alpha + t1 <= t2, t2, t)  # cone 1 inside cone 2
     return np.minimum(t, np.pi)
+
+
+def _pair_metric(min1, max1, w1, min2, max2, w2, ax1, t1, ax2, t2, c2):
+    """Metric of merging clusters 1 and 2 (broadcasting over the trailing
+    axes): boxes (3, ...) float32, weights (...) float64, cone axes (3, ...)
+    and half-angles (...) or None (omni / directional), c2 = c^2."""
+    e = np.maximum(max1, max2)
+    e -= np.minimum(min1, min2)
+    e *= e
+    a2 = e[0] + e[1] + e[2]  # a_C^2, squared diagonal of the merged box
+    w = w1 + w2  # I_C
+    if ax1 is None or c2 == 0.0:
+        return w * a2  # Walter et al. 2005, sec. 4.1 with c = 0: I_C a_C^2
+    b = _cone_union_angle_soa(ax1, t1, ax2, t2)  # b_C
+    # Walter et al. 2005, sec. 4.1: I_C (a_C^2 + c^2 (1 - cos b_C)^2)
+    return w * (a2 + c2 * (1.0 - np.cos(b)) ** 2)
 
 
 def _update_nearest(best, nn, d, other, a_id, self_slice):
@@ -293,7 +330,9 @@ def _empty_tree(kind: str) -> LightTree:
 
 
 def build_light_tree(kind, position, intensity, normal=None, seed=0,
-                     scene_diagonal=1.0, radius=DEFAULT_RADIUS) -> LightTree:
+                     scene_diagonal=1.0, radius=DEFAULT_RADIUS,
+                     full_search=DEFAULT_FULL_SEARCH, merge_quantile=DEFAULT_MERGE_QUANTILE,
+                     stats=None) -> LightTree:
     """Build the light tree of one light group.
 
     kind: "omni", "oriented" or "directional".
@@ -304,6 +343,11 @@ def build_light_tree(kind, position, intensity, normal=None, seed=0,
     seed: seed of numpy.random.default_rng for the representative choices.
     scene_diagonal: c in the metric for oriented lights.
     radius: PLOC search window half-width R.
+    full_search: once at most this many clusters are left, every pair is a
+        candidate (exact nearest neighbours for the top of the tree).
+    merge_quantile: only mutual pairs with a metric at most this quantile of
+        the nearest-neighbour metrics merge in an iteration (None: all).
+    stats: optional dict, receives "iterations".
 
     Returns a LightTree with K = 2N - 1 nodes; N = 0 gives an empty tree
     (K = 0), N = 1 a single leaf root. Raises ValueError on bad input.
@@ -331,6 +375,7 @@ def build_light_tree(kind, position, intensity, normal=None, seed=0,
             raise ValueError("oriented light normals must be finite and non-zero")
         normal = normal / length[:, None] if n else normal
     radius = max(1, int(radius))
+    full_search = int(full_search)
     c = float(scene_diagonal) if oriented else 0.0
     if n == 0:
         return _empty_tree(kind)
@@ -375,31 +420,45 @@ def build_light_tree(kind, position, intensity, normal=None, seed=0,
     c2 = c * c
 
     next_id = n
+    n_iter = 0
     while a_id.shape[0] > 1:
+        n_iter += 1
         m = a_id.shape[0]
         best = np.full(m, np.inf)
         nn = np.full(m, -1, np.int64)
         idx = np.arange(m)
-        # Nearest neighbour within the window, one pass per offset r: the
-        # metric of merging cluster i with i + r serves both i and i + r.
-        for r in range(1, min(radius, m - 1) + 1):
-            e = np.maximum(a_max[:, :-r], a_max[:, r:])
-            e -= np.minimum(a_min[:, :-r], a_min[:, r:])
-            e *= e
-            a2 = e[0] + e[1] + e[2]  # a_C^2, squared box diagonal
-            w = a_w[:-r] + a_w[r:]  # I_C
-            if oriented and c2 != 0.0:
-                b = _cone_union_angle_soa(a_axis[:, :-r], a_angle[:-r],
-                                          a_axis[:, r:], a_angle[r:])
-                # Walter et al. 2005, sec. 4.1: I_C (a_C^2 + c^2 (1 - cos b_C)^2)
-                d = w * (a2 + c2 * (1.0 - np.cos(b)) ** 2)
-            else:
-                d = w * a2  # Walter et al. 2005, sec. 4.1 with c = 0: I_C a_C^2
-            _update_nearest(best[:-r], nn[:-r], d, idx[r:], a_id, np.s_[:-r])
-            _update_nearest(best[r:], nn[r:], d, idx[:-r], a_id, np.s_[r:])
+        if m <= full_search:
+            # Few clusters left (the top of the tree, where the metric is
+            # largest): every pair is a candidate, one (m, m) pass.
+            d = _pair_metric(a_min[:, :, None], a_max[:, :, None], a_w[:, None],
+                             a_min[:, None, :], a_max[:, None, :], a_w[None, :],
+                             a_axis[:, :, None] if oriented else None,
+                             a_angle[:, None] if oriented else None,
+                             a_axis[:, None, :] if oriented else None,
+                             a_angle[None, :] if oriented else None, c2)
+            d[idx, idx] = np.inf
+            best = d.min(axis=1)
+            tie = d == best[:, None]
+            h = np.where(tie, _pair_hash(a_id[:, None], a_id[None, :]),
+                         np.iinfo(np.uint64).max)
+            nn = np.argmin(h, axis=1)
+        else:
+            # Nearest neighbour within the window, one pass per offset r: the
+            # metric of merging cluster i with i + r serves both i and i + r.
+            for r in range(1, min(radius, m - 1) + 1):
+                d = _pair_metric(a_min[:, :-r], a_max[:, :-r], a_w[:-r],
+                                 a_min[:, r:], a_max[:, r:], a_w[r:],
+                                 a_axis[:, :-r] if oriented else None,
+                                 a_angle[:-r] if oriented else None,
+                                 a_axis[:, r:] if oriented else None,
+                                 a_angle[r:] if oriented else None, c2)
+                _update_nearest(best[:-r], nn[:-r], d, idx[r:], a_id, np.s_[:-r])
+                _update_nearest(best[r:], nn[r:], d, idx[:-r], a_id, np.s_[r:])
 
         # Mutual nearest neighbours merge; the merged node takes the left slot.
         mutual = nn[nn] == idx
+        if merge_quantile is not None and m > full_search:
+            mutual &= best <= np.quantile(best, merge_quantile)
         li = np.nonzero(mutual & (idx < nn))[0]
         if li.shape[0] == 0:
             # Cannot happen with the strict (metric, hash) order unless the
@@ -446,6 +505,8 @@ def build_light_tree(kind, position, intensity, normal=None, seed=0,
             a_angle[li] = new_angle
             a_axis, a_angle = a_axis[:, keep], a_angle[keep]
     assert next_id == k
+    if stats is not None:
+        stats["iterations"] = n_iter
 
     # Renumber in reverse creation order: root = node 0, parents before
     # children.

@@ -367,3 +367,69 @@ def test_quality_close_to_greedy(kind, clustered):
     ploc = tree_metric(tree, c)[internal].sum()
     greedy = greedy_total_metric(kind, pos, intensity, normal, c if kind == "oriented" else 0.0)
     assert ploc <= 1.2 * greedy, (ploc, greedy)
+
+
+def subtree_labels(tree, label_of_light):
+    """(K,) label of every node whose lights all share one label, -1 for a
+    mixed subtree; and (K,) subtree sizes. Test-only loop over nodes."""
+    k = tree.n_nodes
+    lab = np.full(k, -1, np.int64)
+    size = np.ones(k, np.int64)
+    leaf = tree.node_left < 0
+    lab[leaf] = label_of_light[tree.node_light[leaf]]
+    for v in range(k - 1, -1, -1):  # children have larger ids than parents
+        lft, rgt = tree.node_left[v], tree.node_right[v]
+        if lft >= 0:
+            size[v] = size[lft] + size[rgt]
+            lab[v] = lab[lft] if lab[lft] == lab[rgt] else -1
+    return lab, size
+
+
+@pytest.mark.parametrize("kind", ["omni", "oriented"])
+@pytest.mark.parametrize("seed", [0, 1, 2, 3, 4])
+def test_separated_clusters_form_subtrees(kind, seed):
+    # tight, well separated groups of equal lights on a grid: each group must
+    # be exactly one subtree, as in the exact greedy build (merging inside a
+    # group costs < 0.5, across groups > 8). Seed 0: a 3x3x3 grid whose
+    # middle plane is the centre of the bounds (a Morton split plane);
+    # others: random grid size, spacing and offset.
+    rng = np.random.default_rng(seed)
+    size = 3 if seed == 0 else int(rng.integers(2, 6))
+    spacing = np.full(3, 3.0) if seed == 0 else rng.uniform(2.0, 4.0, 3)
+    g = np.stack(np.meshgrid(*[np.arange(float(size))] * 3, indexing="ij"), -1).reshape(-1, 3)
+    g = g * spacing + (0.0 if seed == 0 else rng.normal(size=3) * 10)
+    n = 2000
+    label = rng.integers(0, len(g), n)
+    position = (g[label] + 0.01 * rng.normal(size=(n, 3))).astype(np.float32)
+    normal = np.tile(np.float32([0, 0, -1]), (n, 1))
+    intensity = np.ones((n, 3), np.float32)
+    tree = build_light_tree(kind, position, intensity, normal, scene_diagonal=10.0)
+    lab, size = subtree_labels(tree, label)
+    counts = np.bincount(label, minlength=len(g))
+    split = [group for group in range(len(g))
+             if counts[group] and not np.any((lab == group) & (size == counts[group]))]
+    assert split == []
+
+
+def test_oriented_lights_cluster_by_normal_when_c_is_large():
+    # same region, normals up or down: with c = 10 the cone term
+    # c^2 (1 - cos b)^2 dominates, so each normal group is one subtree; with
+    # c = 0 (omni, position only) the groups are mixed
+    rng = np.random.default_rng(6)
+    n = 1000
+    position = rng.random((n, 3)).astype(np.float32)
+    up = rng.random(n) < 0.5
+    normal = np.where(up[:, None], [0, 0, 1], [0, 0, -1]).astype(np.float32)
+    intensity = np.ones((n, 3), np.float32)
+    tree = build_light_tree("oriented", position, intensity, normal, scene_diagonal=10.0)
+    check_tree(tree, "oriented", position, intensity, normal)
+    lab, size = subtree_labels(tree, up.astype(np.int64))
+    assert lab[tree.node_left[0]] != -1 and lab[tree.node_right[0]] != -1
+    assert {lab[tree.node_left[0]], lab[tree.node_right[0]]} == {0, 1}
+    # the root's children have single-direction cones (cos 1 up to the
+    # stored margin); two opposite directions give a hemisphere (cos 0)
+    assert np.all(tree.node_cone_cos[[tree.node_left[0], tree.node_right[0]]] > 0.999)
+    assert -1e-4 < tree.node_cone_cos[0] <= 0
+    omni = build_light_tree("omni", position, intensity)
+    lab, _ = subtree_labels(omni, up.astype(np.int64))
+    assert lab[omni.node_left[0]] == -1 or lab[omni.node_right[0]] == -1
