@@ -19,8 +19,13 @@ Morton curve, then every iteration each cluster finds its nearest neighbour
 (smallest merged metric) among the R clusters on either side in the ordered
 array, mutual nearest neighbours merge, the array is compacted (order kept)
 and the loop repeats until one cluster is left. Every step is a numpy pass
-over the whole array; only the O(log N) iterations and the R offsets are
-Python loops.
+over the whole array; only the iterations (tens to ~100) and the R offsets
+are Python loops. Two refinements keep the result close to the exact greedy
+build: a mutual pair merges only if its metric is at most the median of the
+clusters' nearest-neighbour metrics (cheap merges first, as in the greedy
+order), and once at most 256 clusters are left every pair is a candidate.
+The Morton cube is offset from the lights' bounds so that its split planes
+do not fall on the symmetry planes of regular layouts.
 
 Node numbering: nodes are created leaves first (leaf i holds light i), then
 merge batch by merge batch; at the end the ids are reversed, so the root is
