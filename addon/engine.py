@@ -26,7 +26,8 @@ def make_settings(props):
     from lightcuts_core.render import RenderSettings
     return RenderSettings(
         error=float(props.error), max_cut=int(props.max_cut), spp=int(props.spp),
-        threads=int(props.threads) or None, seed=int(props.seed))
+        tile_size=int(props.tile_size), threads=int(props.threads) or None,
+        seed=int(props.seed))
 
 
 class LightcutsRenderEngine(bpy.types.RenderEngine):
@@ -45,6 +46,11 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
         self.register_pass(scene, renderlayer, "Combined", 4, "RGBA", 'COLOR')
         for p in enabled_passes(renderlayer):
             self.register_pass(scene, renderlayer, p.name, p.channels, p.chan_id, p.kind)
+
+    def cancel_requested(self) -> bool:
+        """Esc pressed (``test_break``); polled between batches. A Python
+        method so tests can stand in for Blender's test_break."""
+        return bool(self.test_break())
 
     # -- reports ---------------------------------------------------------------
     def _report(self, level: str, message: str) -> None:
@@ -71,6 +77,8 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
         try:
             exported = export_scene(depsgraph, props)
         except ExportError as exc:
+            for message in getattr(exc, "warnings", ()):
+                self._report('WARNING', message)
             return self._fail(str(exc))
         except Exception as exc:  # never a traceback in the user's face
             traceback.print_exc()
@@ -81,7 +89,7 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
         LAST_RENDER["scene"] = lc_scene
         LAST_RENDER["export_stats"] = exported.stats
         t_export = time.perf_counter() - t_start
-        if self.test_break():
+        if self.cancel_requested():
             LAST_RENDER["cancelled"] = True
             return
 
@@ -103,7 +111,7 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
         try:
             settings = make_settings(props)
             self.update_stats("", _stats_line(n_lights, None, time.perf_counter() - t_start))
-            result = core_render(lc_scene, settings, progress=progress, cancel=self.test_break)
+            result = core_render(lc_scene, settings, progress=progress, cancel=self.cancel_requested)
         except Exception as exc:
             traceback.print_exc()
             return self._fail(f"Render failed: {type(exc).__name__}: {exc}")

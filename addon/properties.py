@@ -32,6 +32,10 @@ class LightcutsRenderSettings(bpy.types.PropertyGroup):
         name="Seed",
         description="Seed of the light conversions and pixel samples",
         default=0, min=0)
+    tile_size: IntProperty(
+        name="Tile Size",
+        description="Pixels per side of a render tile (progress and cancel happen between tiles)",
+        default=64, min=4, soft_max=512)
     threads: IntProperty(
         name="Threads",
         description="Render threads (0 = all cores)",

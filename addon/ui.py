@@ -39,7 +39,9 @@ class LIGHTCUTS_RENDER_PT_settings(LightcutsPanel, bpy.types.Panel):
         col = layout.column(align=True)
         col.prop(settings, "spp")
         col.prop(settings, "seed")
-        layout.prop(settings, "threads")
+        col = layout.column(align=True)
+        col.prop(settings, "tile_size")
+        col.prop(settings, "threads")
 
 
 class LIGHTCUTS_VIEWLAYER_PT_passes(LightcutsPanel, bpy.types.Panel):

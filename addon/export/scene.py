@@ -57,7 +57,17 @@ def export_scene(depsgraph, settings=None, width: int | None = None,
                  height: int | None = None) -> ExportResult:
     """Export ``depsgraph`` (evaluated, render mode when called by the
     engine). ``settings`` is ``scene.lightcuts`` (light_budget, seed), default
-    taken from the scene. Raises ExportError with a user-facing message."""
+    taken from the scene. Raises ExportError with a user-facing message; its
+    ``warnings`` attribute holds the warnings gathered before it."""
+    warnings: list[str] = []
+    try:
+        return _export_scene(depsgraph, settings, width, height, warnings)
+    except ExportError as exc:
+        exc.warnings = warnings
+        raise
+
+
+def _export_scene(depsgraph, settings, width, height, warnings) -> ExportResult:
     from . import lights as lights_module  # written beside this module
     from . import world as world_module
 
@@ -66,7 +76,6 @@ def export_scene(depsgraph, settings=None, width: int | None = None,
         settings = scene.lightcuts
     if width is None or height is None:
         width, height = render_resolution(scene)
-    warnings: list[str] = []
     stats: dict = {}
 
     objects = list(depsgraph.objects)
