@@ -1,0 +1,76 @@
+"""Pixel -> camera ray, stratified samples within a pixel and the pixel
+filter that combines them.
+
+Conventions (docs/ARCHITECTURE.md): the camera looks down its local -Z with
++Y up; ``camera_fov`` spans the larger image dimension; ``camera_shift`` is in
+units of the larger dimension (Blender's shift_x/shift_y); pixel rows count
+from the top.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def sample_offsets(spp: int, seed: int = 0, pixel_count: int = 1) -> np.ndarray:
+    """Sub-pixel sample positions in [0,1)^2, (pixel_count, spp, 2) float64.
+
+    spp == 1 samples the pixel centre (the mode used for exact comparisons).
+    Otherwise a cols x rows grid of strata (cols = ceil(sqrt(spp))) with one
+    jittered sample in each of the first spp strata.
+    """
+    if spp < 1:
+        raise ValueError(f"spp must be >= 1, got {spp}")
+    if spp == 1:
+        return np.full((pixel_count, 1, 2), 0.5)
+    cols = math.ceil(math.sqrt(spp))
+    rows = math.ceil(spp / cols)
+    k = np.arange(spp)
+    stratum = np.stack([k % cols, k // cols], axis=-1).astype(np.float64)
+    rng = np.random.default_rng(seed)
+    jitter = rng.random((pixel_count, spp, 2))
+    return (stratum[None] + jitter) / np.array([cols, rows])
+
+
+def filter_weights(offsets: np.ndarray, kind: str = "box", width: float = 1.0) -> np.ndarray:
+    """Pixel filter weight of each sample, (..., spp) from offsets (..., spp, 2).
+
+    box: equal weights; gaussian: exp(-r^2 / (2 sigma^2)) with sigma = width/2
+    about the pixel centre (r in pixels)."""
+    if kind == "box":
+        return np.ones(offsets.shape[:-1])
+    if kind == "gaussian":
+        r2 = ((offsets - 0.5) ** 2).sum(-1)
+        sigma = max(width, 1e-6) / 2
+        return np.exp(-r2 / (2 * sigma * sigma))
+    raise ValueError(f"unknown pixel filter {kind!r} (expected 'box' or 'gaussian')")
+
+
+def generate_rays(scene, px: np.ndarray, py: np.ndarray):
+    """Rays through image positions (px, py) in pixels (x to the right from
+    the left edge, y down from the top edge), arrays (R,).
+
+    Returns origin (R,3) float32 and unit direction (R,3) float32 in world
+    space."""
+    w, h = scene.width, scene.height
+    d = max(w, h)
+    # Image plane coordinates in units of the larger dimension, shifted.
+    sx = (px - 0.5 * w) / d + scene.camera_shift[0]
+    sy = (0.5 * h - py) / d + scene.camera_shift[1]
+    m = np.asarray(scene.camera_to_world, np.float64)
+    rot = m[:3, :3] / np.linalg.norm(m[:3, :3], axis=0, keepdims=True)  # drop scale
+    eye = m[:3, 3]
+    n = px.shape[0]
+    if scene.camera_type == "PERSP":
+        half = math.tan(0.5 * scene.camera_fov)
+        local = np.stack([sx * 2 * half, sy * 2 * half, -np.ones(n)], axis=-1)
+        direction = local @ rot.T
+        direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+        origin = np.broadcast_to(eye, (n, 3))
+    else:
+        local = np.stack([sx * scene.camera_ortho_scale, sy * scene.camera_ortho_scale, np.zeros(n)], axis=-1)
+        origin = eye + local @ rot.T
+        direction = np.broadcast_to(-rot[:, 2], (n, 3))
+    return np.ascontiguousarray(origin, np.float32), np.ascontiguousarray(direction, np.float32)

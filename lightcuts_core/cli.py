@@ -1,0 +1,80 @@
+"""Command line: ``python -m lightcuts_core render SCENE.npz -o OUT.exr``."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+from .render import Renderer, RenderSettings
+from .scene import SceneError, load_scene
+
+
+def _progress_bar(stream):
+    def progress(fraction, tile):
+        width = 30
+        filled = int(round(fraction * width))
+        stream.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {100 * fraction:5.1f}%")
+        stream.flush()
+        if fraction >= 1:
+            stream.write("\n")
+    return progress
+
+
+def render_command(args) -> int:
+    try:
+        scene = load_scene(args.scene)
+    except SceneError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    if args.width or args.height:
+        scene.width = args.width or scene.width
+        scene.height = args.height or scene.height
+    settings = RenderSettings(error=args.error, max_cut=args.max_cut, spp=args.spp,
+                              threads=args.threads, seed=args.seed, reference=args.reference)
+    try:
+        settings.validate()
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    renderer = Renderer(scene, threads=settings.threads, seed=settings.seed)
+    try:
+        progress = None if args.quiet else _progress_bar(sys.stderr)
+        result = renderer.render(settings, progress=progress)
+    finally:
+        renderer.close()
+    from .output import write_exr, write_png
+    out = args.output
+    os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
+    write_exr(out, result)
+    png = os.path.splitext(out)[0] + ".png"
+    write_png(png, result)
+    mode = "reference" if args.reference else f"lightcuts error {args.error:g}"
+    print(f"{os.path.basename(args.scene)} | {mode} | {result.summary()} | {out} {png}")
+    return 0
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m lightcuts_core",
+                                     description="Lightcuts many-light renderer (core).")
+    sub = parser.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("render", help="render a scene .npz to a multi-channel EXR and a PNG")
+    r.add_argument("scene", help="scene file (.npz written by lightcuts_core.scene.save_scene)")
+    r.add_argument("-o", "--output", required=True, help="output EXR path (a PNG is written beside it)")
+    r.add_argument("--error", type=float, default=0.02, help="relative error threshold (default 0.02)")
+    r.add_argument("--max-cut", type=int, default=1000, help="largest cut per shading point (default 1000)")
+    r.add_argument("--spp", type=int, default=1, help="camera samples per pixel (default 1: pixel centre)")
+    r.add_argument("--reference", action="store_true", help="exact render: every light, every shadow ray")
+    r.add_argument("--threads", type=int, default=None, help="worker threads (default: all cores)")
+    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--width", type=int, default=None)
+    r.add_argument("--height", type=int, default=None)
+    r.add_argument("--quiet", action="store_true", help="no progress bar")
+    args = parser.parse_args(argv)
+    if args.command == "render":
+        return render_command(args)
+    return 2  # pragma: no cover
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,309 @@
+"""Cut refinement (Walter et al. 2005, sec. 3-4) as a wavefront over a batch
+of shading points.
+
+Per shading point the cut starts with the root of every light tree and is
+refined until every node's error bound is at most ``error`` times the total
+estimate (Walter 2005, eq. 3 with Weber's law, sec. 4) or the cut holds
+``max_cut`` nodes. Instead of one heap per point, all points of a batch
+refine together in rounds: every node whose bound exceeds its point's current
+threshold is replaced by its two children in the same round, and all the new
+shadow rays of the round go to Embree in one batch. Nodes that meet the
+threshold are parked in a dense per-point store; when a point's estimate
+drops (an occluded child), its parked nodes are checked again, so the final
+cut satisfies the same criterion as Walter's greedy refinement. Near
+``max_cut`` only the largest errors are refined, as the greedy order would.
+
+The child that shares its parent's representative reuses the parent's
+visibility (Walter 2005, sec. 4.1): its estimate is the parent's M*G*V times
+its own intensity, with no new shadow ray.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+
+from . import bounds as _bounds
+from .lighttree import build_light_tree
+from .shadow import shadow_offset, shadowed_mg
+from .timing import PhaseTimer
+
+KINDS = ("omni", "oriented", "directional")
+LUM = np.array([0.2126, 0.7152, 0.0722], np.float32)
+
+
+@dataclasses.dataclass
+class LightForest:
+    """The three light trees concatenated into one node space of K nodes.
+
+    Node arrays (K, ...): bbox_min/max (K,3), cone_axis (K,3), cone_cos (K,),
+    intensity (K,3) float32, rep (K,) int32 light index within the node's kind,
+    kind (K,) int8 index into KINDS, shared (K,) / other (K,) int32 global ids
+    of the child that keeps the node's representative and of the other child
+    (-1 at leaves), leaf (K,) bool. roots: global ids of the trees' roots."""
+
+    bbox_min: np.ndarray
+    bbox_max: np.ndarray
+    cone_axis: np.ndarray
+    cone_cos: np.ndarray
+    intensity: np.ndarray
+    rep: np.ndarray
+    kind: np.ndarray
+    shared: np.ndarray
+    other: np.ndarray
+    leaf: np.ndarray
+    roots: np.ndarray
+    n_lights: int
+    build_seconds: float = 0.0
+
+    @classmethod
+    def build(cls, scene, seed: int = 0) -> "LightForest":
+        t0 = time.perf_counter()
+        diag = max(scene.diagonal(), 1e-6)
+        sources = {
+            "omni": (scene.omni_position, scene.omni_intensity, None),
+            "oriented": (scene.oriented_position, scene.oriented_intensity, scene.oriented_normal),
+            "directional": (scene.directional_direction, scene.directional_irradiance, None),
+        }
+        parts, offset, roots = [], 0, []
+        for k, kind in enumerate(KINDS):
+            position, intensity, normal = sources[kind]
+            if position.shape[0] == 0:
+                continue
+            tree = build_light_tree(kind, position, intensity, normal=normal, seed=seed + k,
+                                    scene_diagonal=diag)
+            n_nodes = tree.node_rep.shape[0]
+            left, right = tree.node_left, tree.node_right
+            internal = left >= 0
+            left_shares = np.zeros(n_nodes, bool)
+            left_shares[internal] = tree.node_rep[left[internal]] == tree.node_rep[internal]
+            shared = np.where(internal, np.where(left_shares, left, right), -1)
+            other = np.where(internal, np.where(left_shares, right, left), -1)
+            parts.append(dict(
+                bbox_min=tree.node_bbox_min, bbox_max=tree.node_bbox_max,
+                cone_axis=tree.node_cone_axis, cone_cos=tree.node_cone_cos,
+                intensity=tree.node_intensity, rep=tree.node_rep,
+                kind=np.full(n_nodes, k, np.int8),
+                shared=np.where(shared >= 0, shared + offset, -1),
+                other=np.where(other >= 0, other + offset, -1),
+                leaf=~internal))
+            roots.append(offset)  # root = node 0 of each tree
+            offset += n_nodes
+        if not parts:
+            raise ValueError("the scene has no lights")
+        cat = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
+        for key in ("bbox_min", "bbox_max", "cone_axis", "cone_cos", "intensity"):
+            cat[key] = np.ascontiguousarray(cat[key], np.float32)
+        for key in ("rep", "shared", "other"):
+            cat[key] = cat[key].astype(np.int32)
+        return cls(roots=np.asarray(roots, np.int32), n_lights=scene.n_lights,
+                   build_seconds=time.perf_counter() - t0, **cat)
+
+
+@dataclasses.dataclass
+class CutResult:
+    """Per shading point of a batch (P,): radiance (P,3) float64, cut_size,
+    shadow_rays (int32), error_bound (sum of the cut's error bounds, float64,
+    luminance), and phase timings in seconds."""
+
+    radiance: np.ndarray
+    cut_size: np.ndarray
+    shadow_rays: np.ndarray
+    error_bound: np.ndarray
+    timings: dict
+
+
+class _ParkedCuts:
+    """The cut nodes that met the error criterion when last checked, as flat
+    arrays appended once per round (entries (E,): pt, node, mgv (E,3), err).
+
+    live (P,) counts each point's parked nodes; max_err (P,) their largest
+    error bound, so a point whose threshold dropped below it is known
+    without a scan."""
+
+    def __init__(self, n_points: int):
+        self._chunks: list[tuple] = []
+        self.live = np.zeros(n_points, np.int32)
+        self.max_err = np.full(n_points, -1.0, np.float32)
+        self.n_points = n_points
+
+    def park(self, pt: np.ndarray, node: np.ndarray, mgv: np.ndarray, err: np.ndarray):
+        """Append entries; pt (E,) must be sorted."""
+        if pt.size == 0:
+            return
+        self._chunks.append((pt, node, mgv, err))
+        run_start = np.flatnonzero(np.r_[True, pt[1:] != pt[:-1]])
+        run_pt = pt[run_start]
+        self.live[run_pt] += np.diff(np.r_[run_start, pt.size]).astype(np.int32)
+        self.max_err[run_pt] = np.maximum(self.max_err[run_pt], np.maximum.reduceat(err, run_start))
+
+    def arrays(self):
+        """All parked entries as one set of arrays (pt, node, mgv, err)."""
+        if not self._chunks:
+            z = np.zeros(0, np.int32)
+            return z, z, np.zeros((0, 3), np.float32), np.zeros(0, np.float32)
+        if len(self._chunks) > 1:
+            self._chunks = [tuple(np.concatenate(parts) for parts in zip(*self._chunks))]
+        return self._chunks[0]
+
+    def pull(self, threshold: np.ndarray):
+        """Remove and return, sorted by point, the entries whose error bound
+        exceeds threshold[pt] (points whose estimate dropped since)."""
+        pt, node, mgv, err = self.arrays()
+        out = err > threshold[pt]
+        keep = ~out
+        self._chunks = [(pt[keep], node[keep], mgv[keep], err[keep])]
+        self.live -= np.bincount(pt[out], minlength=self.n_points).astype(np.int32)
+        self.max_err[:] = -1.0
+        np.maximum.at(self.max_err, pt[keep], err[keep])
+        order = np.argsort(pt[out], kind="stable")
+        return pt[out][order], node[out][order], mgv[out][order], err[out][order]
+
+
+def _gather_kind(forest, scene, points, pt, nodes, tracer, offset_scale, timer, stats_rays, n_points):
+    """M*G*V (E,3) float32 of the representatives of `nodes` at points `pt`;
+    one shadow ray per pair with non-zero M*G, counted per point into
+    stats_rays."""
+    mgv = np.zeros((pt.size, 3), np.float32)
+    kinds = forest.kind[nodes]
+    for k, kind in enumerate(KINDS):
+        sel = np.flatnonzero(kinds == k)
+        if sel.size == 0:
+            continue
+        mgv[sel], traced_pt = shadowed_mg(kind, points, pt[sel], forest.rep[nodes[sel]], scene, tracer,
+                                          offset_scale, timer)
+        stats_rays += np.bincount(traced_pt, minlength=n_points).astype(np.int32)
+    return mgv
+
+
+def _error_bounds(forest, points, pt, nodes, timer):
+    """Luminance error bound (E,) float32 of each (point, node); 0 at leaves."""
+    err = np.zeros(pt.size, np.float32)
+    with timer("cut_selection"):
+        inner = np.flatnonzero(~forest.leaf[nodes])
+        if inner.size == 0:
+            return err
+        kinds = forest.kind[nodes[inner]]
+        for k, kind in enumerate(KINDS):
+            sel = inner[kinds == k]
+            if sel.size == 0:
+                continue
+            nd = nodes[sel]
+            ub = _bounds.upper_bound_mg(kind, points, pt[sel], forest.bbox_min[nd], forest.bbox_max[nd],
+                                        forest.cone_axis[nd], forest.cone_cos[nd])
+            with np.errstate(invalid="ignore"):
+                e = (ub * forest.intensity[nd]) @ LUM
+            err[sel] = np.where(np.isnan(e), np.inf, e)
+    return err
+
+
+def refine_cuts(points, forest: LightForest, scene, tracer, error: float = 0.02,
+                max_cut: int = 1000, offset_scale: float | None = None) -> CutResult:
+    """Lightcuts for P shading points (a ShadingPoints batch).
+
+    error: relative error threshold on luminance (Walter 2005: 2%).
+    max_cut: the largest cut per point."""
+    timings: dict = {}
+    timer = PhaseTimer(timings)
+    n_points = points.position.shape[0]
+    if offset_scale is None:
+        offset_scale = shadow_offset(scene)
+    offset_scale = np.float32(offset_scale)
+    stats_rays = np.zeros(n_points, np.int32)
+    if n_points == 0:
+        z = np.zeros(0)
+        return CutResult(np.zeros((0, 3)), z.astype(np.int32), z.astype(np.int32), z, timings)
+    max_cut = max(int(max_cut), len(forest.roots))
+
+    # Step 1: the cut of every point starts with the root of every tree.
+    with timer("cut_selection"):
+        n_roots = len(forest.roots)
+        f_pt = np.repeat(np.arange(n_points, dtype=np.int32), n_roots)
+        f_node = np.tile(forest.roots, n_points).astype(np.int32)
+    f_mgv = _gather_kind(forest, scene, points, f_pt, f_node, tracer, offset_scale, timer, stats_rays, n_points)
+    f_err = _error_bounds(forest, points, f_pt, f_node, timer)
+
+    with timer("cut_selection"):
+        # Running estimate per point, for the threshold only (float64).
+        estimate = np.zeros((n_points, 3), np.float64)
+        est0 = f_mgv * forest.intensity[f_node]
+        for c in range(3):
+            estimate[:, c] = np.bincount(f_pt, weights=est0[:, c], minlength=n_points)
+        parked = _ParkedCuts(n_points)
+        in_frontier = np.bincount(f_pt, minlength=n_points).astype(np.int32)
+
+    while True:
+        with timer("cut_selection"):
+            threshold = (error * (estimate @ LUM.astype(np.float64))).astype(np.float32)
+            if f_pt.size == 0:
+                # Converged for the frontier: parked nodes of points whose
+                # estimate dropped since they were parked are checked again.
+                # (Points whose cut is full are done.)
+                recheck = np.where(parked.live < max_cut, threshold, np.float32(np.inf))
+                if not (parked.max_err > recheck).any():
+                    break
+                f_pt, f_node, f_mgv, f_err = parked.pull(recheck)
+                in_frontier = np.bincount(f_pt, minlength=n_points).astype(np.int32)
+            cut_size = parked.live + in_frontier
+            want = f_err > threshold[f_pt]
+            want &= cut_size[f_pt] < max_cut
+            if want.any():
+                want = _limit_to_budget(want, f_pt, f_err, max_cut - cut_size, n_points)
+            keep = ~want
+            parked.park(f_pt[keep], f_node[keep], f_mgv[keep], f_err[keep])
+            c_pt, c_node, c_mgv = f_pt[want], f_node[want], f_mgv[want]
+            if c_pt.size == 0:
+                f_pt = f_pt[:0]
+                f_node, f_mgv, f_err = f_node[:0], f_mgv[:0], f_err[:0]
+                in_frontier[:] = 0
+                continue
+            shared = forest.shared[c_node]
+            other = forest.other[c_node]
+
+        # Refine: the shared child keeps M*G*V; the other child needs a ray.
+        o_mgv = _gather_kind(forest, scene, points, c_pt, other, tracer, offset_scale, timer,
+                             stats_rays, n_points)
+        with timer("cut_selection"):
+            # Estimate update: parent's estimate -> sum of the children's.
+            delta = (o_mgv - c_mgv) * forest.intensity[other]
+            for c in range(3):
+                estimate[:, c] += np.bincount(c_pt, weights=delta[:, c], minlength=n_points)
+            # New frontier: the two children of every refined node, in point order.
+            f_pt = np.repeat(c_pt, 2)
+            f_node = np.stack([shared, other], axis=1).reshape(-1)
+            f_mgv = np.stack([c_mgv, o_mgv], axis=1).reshape(-1, 3)
+            in_frontier = np.bincount(f_pt, minlength=n_points).astype(np.int32)
+        f_err = _error_bounds(forest, points, f_pt, f_node, timer)
+
+    with timer("shading"):
+        # Final radiance from the final cut: sum of M*G*V * I over its nodes.
+        pt, node, mgv, err = parked.arrays()
+        contrib = mgv * forest.intensity[node]
+        radiance = np.stack([np.bincount(pt, weights=contrib[:, c], minlength=n_points)
+                             for c in range(3)], axis=1)
+        err_sum = np.bincount(pt, weights=err, minlength=n_points)
+    return CutResult(radiance, parked.live.copy(), stats_rays, err_sum, timings)
+
+
+def _limit_to_budget(want, f_pt, f_err, budget, n_points):
+    """Where a point wants more refinements than its budget allows, keep only
+    its `budget` largest errors (the greedy order of Walter 2005)."""
+    cand = np.flatnonzero(want)
+    n_want = np.bincount(f_pt[cand], minlength=n_points)
+    over = n_want > budget
+    if not over[f_pt[cand]].any():
+        return want
+    sel = cand[over[f_pt[cand]]]
+    # Sort the over-budget candidates by (point, -error); keep rank < budget.
+    order = np.lexsort((-f_err[sel], f_pt[sel]))
+    sel = sel[order]
+    p = f_pt[sel]
+    run_start = np.flatnonzero(np.r_[True, p[1:] != p[:-1]])
+    run_len = np.diff(np.r_[run_start, p.size])
+    rank = np.arange(p.size) - np.repeat(run_start, run_len)
+    drop = sel[rank >= budget[p]]
+    want = want.copy()
+    want[drop] = False
+    return want

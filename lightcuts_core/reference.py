@@ -1,0 +1,58 @@
+"""The exact reference: every light, one shadow ray each, through the same
+shading and shadow-ray code as the Lightcuts refinement (shadow.shadowed_mg).
+
+L(x, wo) = sum_i M_i G_i V_i I_i   (Walter et al. 2005, eq. 1)
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .lightcuts import KINDS, CutResult
+from .shadow import shadow_offset, shadowed_mg
+from .timing import PhaseTimer
+
+# (shading point, light) pairs evaluated per step.
+PAIRS_PER_STEP = 1 << 20
+
+
+def _group(scene, kind):
+    return {
+        "omni": scene.omni_intensity,
+        "oriented": scene.oriented_intensity,
+        "directional": scene.directional_irradiance,
+    }[kind]
+
+
+def reference_shade(points, scene, tracer, offset_scale: float | None = None) -> CutResult:
+    """Exact direct light at P shading points. cut_size is the number of
+    lights, error_bound 0."""
+    timings: dict = {}
+    timer = PhaseTimer(timings)
+    if offset_scale is None:
+        offset_scale = shadow_offset(scene)
+    n_points = points.position.shape[0]
+    radiance = np.zeros((n_points, 3), np.float64)
+    rays = np.zeros(n_points, np.int64)
+    for kind in KINDS:
+        intensity = _group(scene, kind)
+        n_lights = intensity.shape[0]
+        if n_lights == 0 or n_points == 0:
+            continue
+        # Blocks of points x blocks of lights, each about PAIRS_PER_STEP pairs.
+        light_block = max(1, min(n_lights, PAIRS_PER_STEP // max(n_points, 1)))
+        point_block = max(1, min(n_points, PAIRS_PER_STEP // light_block))
+        for p0 in range(0, n_points, point_block):
+            p1 = min(n_points, p0 + point_block)
+            for l0 in range(0, n_lights, light_block):
+                l1 = min(n_lights, l0 + light_block)
+                pt = np.repeat(np.arange(p0, p1, dtype=np.int32), l1 - l0)
+                light = np.tile(np.arange(l0, l1, dtype=np.int32), p1 - p0)
+                mgv, traced = shadowed_mg(kind, points, pt, light, scene, tracer, offset_scale, timer)
+                with timer("shading"):
+                    contrib = mgv * intensity[light]
+                    for c in range(3):
+                        radiance[:, c] += np.bincount(pt, weights=contrib[:, c], minlength=n_points)
+                    rays += np.bincount(traced, minlength=n_points)
+    return CutResult(radiance, np.full(n_points, scene.n_lights, np.int32), rays.astype(np.int32),
+                     np.zeros(n_points), timings)

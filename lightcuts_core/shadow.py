@@ -1,0 +1,38 @@
+"""M*G*V of (shading point, light) pairs: the light's unshadowed M*G from
+shading.eval_mg times its binary visibility, one shadow ray per pair whose
+M*G is non-zero. Shared by the Lightcuts refinement and the exact reference,
+so both see the same rays."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import shading
+
+
+def shadow_offset(scene) -> float:
+    """Distance shadow rays start off the surface (and stop short of the
+    light): 1e-4 of the scene's diagonal."""
+    return 1e-4 * max(scene.diagonal(), 1e-3)
+
+
+def shadowed_mg(kind, points, pt, light, scene, tracer, offset_scale, timer):
+    """Pairs pt (E,), light (E,) of one light kind.
+
+    Returns mgv (E,3) float32 = M*G*V and the point index of every traced
+    shadow ray (for per-pixel ray counts)."""
+    with timer("shading"):
+        mg, wi, dist = shading.eval_mg(kind, points, pt, scene, light)
+        lit = np.flatnonzero((mg > 0).any(axis=1))
+    if lit.size == 0:
+        return np.zeros_like(mg), pt[:0]
+    pl = pt[lit]
+    with timer("cut_selection"):
+        # Start above the surface along the (viewer-side) geometric normal.
+        origin = points.position[pl] + points.geo_normal[pl] * np.float32(offset_scale)
+        tfar = dist[lit] - np.float32(2 * offset_scale)
+        tfar = np.where(np.isfinite(tfar), tfar, np.float32(1e30)).astype(np.float32)
+    with timer("shadow_rays"):
+        blocked = tracer.occluded(origin, wi[lit], tfar, threads=1)
+    mg[lit[blocked]] = 0
+    return mg, pl
