@@ -16,6 +16,7 @@ core faces normals towards the viewer anyway).
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
@@ -33,6 +34,7 @@ class LocalMesh:
     vertices: np.ndarray  # (T,3,3) float32
     normals: np.ndarray  # (T,3,3) float32 corner (shading) normals
     slot: np.ndarray  # (T,) int32 material slot index
+    degenerate: int = 0  # zero-area triangles dropped from this mesh
 
     @property
     def n_triangles(self) -> int:
@@ -68,8 +70,8 @@ def _tessellate(loop_start: np.ndarray, loop_total: np.ndarray, positions: np.nd
         lq = loop_start[quad, None] + np.arange(4, dtype=np.int32)
         v = positions[corner_vert[lq]]  # (Q,4,3)
         d13 = v[:, 2] - v[:, 0]
-        cross_a = np.cross(v[:, 1] - v[:, 0], d13)
-        cross_b = np.cross(v[:, 3] - v[:, 0], d13)
+        cross_a = _cross(v[:, 1] - v[:, 0], d13)
+        cross_b = _cross(v[:, 3] - v[:, 0], d13)
         flip = np.einsum("ij,ij->i", cross_a, cross_b) > 0
         a = np.where(flip[:, None], lq[:, [0, 1, 3]], lq[:, [0, 1, 2]])
         b = np.where(flip[:, None], lq[:, [1, 2, 3]], lq[:, [0, 2, 3]])
@@ -123,8 +125,42 @@ def read_mesh(mesh) -> LocalMesh | None:
 
     vertices = positions[corner_vert[tri_loops]]
     normals = corner_normals[tri_loops]
+    # Zero-area triangles, found once per unique mesh in its own space (a
+    # non-singular transform keeps them degenerate and the others not); the
+    # threshold is the core's (Scene.drop_degenerate_triangles).
+    lo = np.array([positions[:, i].min() for i in range(3)])
+    hi = np.array([positions[:, i].max() for i in range(3)])
+    diag2 = max(float(np.sum((hi - lo) ** 2)), 1e-24)
+    cross = _cross(vertices[:, 1] - vertices[:, 0], vertices[:, 2] - vertices[:, 0])
+    area2 = np.einsum("ij,ij->i", cross, cross)  # (2 area)^2
+    keep = area2 > (1e-12 * diag2) ** 2
+    degenerate = int(keep.size - np.count_nonzero(keep))
+    if degenerate:
+        vertices, normals, slot = vertices[keep], normals[keep], slot[keep]
+        if vertices.shape[0] == 0:
+            return None
     return LocalMesh(np.ascontiguousarray(vertices), np.ascontiguousarray(normals),
-                     np.ascontiguousarray(slot, dtype=np.int32))
+                     np.ascontiguousarray(slot, dtype=np.int32), degenerate)
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of (N,3) arrays (np.cross is slow on small ones)."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape), np.result_type(a, b))
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out
+
+
+def _inv3(m: np.ndarray) -> np.ndarray:
+    """Inverses of (K,3,3) matrices by cofactors (np.linalg.inv costs more
+    per call than the whole transform of a small mesh)."""
+    r0, r1, r2 = m[:, 0], m[:, 1], m[:, 2]
+    c0 = _cross(r1, r2)
+    c1 = _cross(r2, r0)
+    c2 = _cross(r0, r1)
+    det = np.einsum("ij,ij->i", r0, c0)
+    return np.stack([c0, c1, c2], axis=2) / det[:, None, None]
 
 
 def _transform_group(local: LocalMesh, matrices: np.ndarray, out_v: np.ndarray,
@@ -144,26 +180,32 @@ def _transform_group(local: LocalMesh, matrices: np.ndarray, out_v: np.ndarray,
         wv = np.matmul(lv, rot.transpose(0, 2, 1))
         wv += m[:, None, :3, 3]
         # n' = R^-T n, i.e. row vectors n @ R^-1.
-        inv = np.linalg.inv(rot.astype(np.float64)).astype(np.float32)
+        inv = _inv3(rot.astype(np.float64)).astype(np.float32)
         wn = np.matmul(ln, inv)
         out_v[k0 * t:k1 * t] = wv.reshape(-1, 3, 3)
         out_n[k0 * t:k1 * t] = wn.reshape(-1, 3, 3)
+        _normalise_normals(out_v[k0 * t:k1 * t], out_n[k0 * t:k1 * t])
 
 
 def _normalise_normals(tri_vertices: np.ndarray, tri_normals: np.ndarray) -> None:
     """Unit shading normals in place; zero-length ones become the face normal."""
     flat = tri_normals.reshape(-1, 3)
-    length = np.sqrt(np.einsum("ij,ij->i", flat, flat))
-    good = length > 1e-20
-    flat[good] /= length[good, None]
-    if not np.all(good):
-        bad_tri = np.unique(np.flatnonzero(~good) // 3)
-        v = tri_vertices[bad_tri]
-        fn = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
-        fl = np.linalg.norm(fn, axis=1, keepdims=True)
-        fn = np.where(fl > 1e-30, fn / np.maximum(fl, 1e-30), np.array([0, 0, 1], np.float32))
-        bad_rows = np.flatnonzero(~good)
-        flat[bad_rows] = fn[np.searchsorted(bad_tri, bad_rows // 3)]
+    sq = np.einsum("ij,ij->i", flat, flat)
+    good = sq > 1e-30
+    with np.errstate(divide="ignore"):
+        scale = 1.0 / np.sqrt(sq)
+    if good.all():
+        flat *= scale[:, None]
+        return
+    scale[~good] = 0.0
+    flat *= scale[:, None]
+    bad_rows = np.flatnonzero(~good)
+    bad_tri = np.unique(bad_rows // 3)
+    v = tri_vertices[bad_tri]
+    fn = _cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
+    fl = np.linalg.norm(fn, axis=1, keepdims=True)
+    fn = np.where(fl > 1e-30, fn / np.maximum(fl, 1e-30), np.array([0, 0, 1], np.float32))
+    flat[bad_rows] = fn[np.searchsorted(bad_tri, bad_rows // 3)]
 
 
 def export_meshes(depsgraph, material_table) -> MeshExport:
@@ -187,17 +229,19 @@ def export_meshes(depsgraph, material_table) -> MeshExport:
             continue
         if not inst.show_self:
             continue
-        matrix = np.array(inst.matrix_world, np.float32)  # copied inside the loop
+        mw = inst.matrix_world.copy()  # copied inside the loop
         name = ob.name
-        if not np.all(np.isfinite(matrix)):
+        det = mw.to_3x3().determinant()
+        if not (math.isfinite(det) and math.isfinite(sum(mw.translation))):
             stats["skipped_non_finite"] += 1
             if ("nan", name) not in warned:
                 warned.add(("nan", name))
                 warnings.append(f"Object '{name}': its transform contains NaN or infinite values; skipped")
             continue
-        if abs(np.linalg.det(matrix[:3, :3].astype(np.float64))) < 1e-30:
+        if abs(det) < 1e-30:
             stats["skipped_singular"] += 1
             continue
+        matrix = np.array(mw, np.float32)
 
         if ob_type == 'MESH':
             data = ob.data
@@ -249,7 +293,7 @@ def export_meshes(depsgraph, material_table) -> MeshExport:
             for i, slot_map in enumerate(maps):
                 out_m[i] = slot_map[np.clip(local.slot, 0, slot_map.shape[0] - 1)]
         offset += k * t
-    _normalise_normals(tri_vertices, tri_normals)
     stats["triangles"] = total
+    stats["degenerate"] = sum(cache[key].degenerate * len(g[0]) for key, g in groups.items())
     stats["unique_meshes"] = sum(1 for v in cache.values() if v is not None)
     return MeshExport(tri_vertices, tri_normals, tri_material, warnings, stats)

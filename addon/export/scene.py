@@ -138,7 +138,9 @@ def _export_scene(depsgraph, settings, width, height, warnings) -> ExportResult:
         detail = f" ('{zero[0]}' has zero or negative power)" if zero else ""
         raise ExportError("No lights: add a point, spot, area or sun light, or give the world "
                           f"a non-black background{detail}")
-    removed = lc_scene.drop_degenerate_triangles()
+    # Degenerate triangles were dropped per unique mesh by the mesh export
+    # (Scene.drop_degenerate_triangles would cost ~0.3 s per 1M triangles).
+    removed = meshes.stats.get("degenerate", 0)
     if removed:
         warnings.append(f"{removed} degenerate (zero-area) triangles were dropped")
     if lc_scene.n_triangles == 0:
