@@ -1,0 +1,197 @@
+"""``lightcuts-render SCENE.blend -o OUTDIR [--frames 1-10] [--error 0.02] [--max-cut N]``
+
+Renders frames of a .blend with the Lightcuts engine through the bpy module:
+a multilayer EXR (Combined and every Lightcuts pass) and a PNG (the scene's
+colour management applied) per frame, and one summary line per frame. It
+never falls back to another engine: if 'LIGHTCUTS' cannot be selected it
+stops with an error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+ENGINE = "LIGHTCUTS"
+
+
+def parse_frames(text: str) -> list[int]:
+    """'1-10', '3', '1,3,5-7' -> sorted unique frame numbers."""
+    frames: set[int] = set()
+    for part in text.split(","):
+        part = part.strip()
+        if not part:
+            continue
+        if "-" in part[1:]:
+            i = part.index("-", 1)
+            a, b = int(part[:i]), int(part[i + 1:])
+            if b < a:
+                raise ValueError(f"frame range {part!r} ends before it starts")
+            frames.update(range(a, b + 1))
+        else:
+            frames.add(int(part))
+    if not frames:
+        raise ValueError("no frames given")
+    return sorted(frames)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="lightcuts-render",
+        description="Render a .blend with the Lightcuts engine (multilayer EXR + PNG per frame).")
+    p.add_argument("blend", help="the .blend file")
+    p.add_argument("-o", "--output", required=True, help="output directory")
+    p.add_argument("--frames", help="frames to render, e.g. 1-10 or 1,5,7-9 (default: the current frame)")
+    p.add_argument("--error", type=float, help="error threshold (default: the file's, 0.02)")
+    p.add_argument("--max-cut", type=int, help="maximum cut size (default: the file's, 1000)")
+    p.add_argument("--spp", type=int, help="samples per pixel")
+    p.add_argument("--threads", type=int, help="render threads (0 = all cores)")
+    p.add_argument("--resolution-percentage", type=int, help="override the resolution percentage")
+    p.add_argument("--phases", action="store_true", help="also print the time of every phase")
+    return p
+
+
+class CliError(Exception):
+    pass
+
+
+def _fail(message: str, code: int = 2) -> int:
+    print(f"lightcuts-render: error: {message}", file=sys.stderr, flush=True)
+    return code
+
+
+def _select_engine(scene) -> None:
+    try:
+        scene.render.engine = ENGINE
+    except TypeError:
+        pass
+    if scene.render.engine != ENGINE:
+        raise CliError(f"the {ENGINE} render engine is not available (scene engine is "
+                       f"{scene.render.engine!r}); refusing to render with another engine")
+
+
+def _set_exr(scene) -> None:
+    s = scene.render.image_settings
+    s.media_type = 'MULTI_LAYER_IMAGE'  # before the file format (Blender 5.0)
+    s.file_format = 'OPEN_EXR_MULTILAYER'
+    s.color_depth = '32'
+    s.exr_codec = 'ZIP'
+
+
+def _save_png(scene, result, path: str) -> None:
+    """The core's Combined pass -> PNG with the scene's view transform."""
+    import bpy
+    import numpy as np
+
+    h, w = result.radiance.shape[:2]
+    rgba = np.empty((h, w, 4), np.float32)
+    rgba[..., :3] = result.radiance
+    # Opaque unless the film is transparent (as Blender's own PNG output).
+    rgba[..., 3] = result.alpha if scene.render.film_transparent else 1.0
+    image = bpy.data.images.new("Lightcuts PNG", w, h, alpha=True, float_buffer=True)
+    try:
+        image.pixels.foreach_set(np.ascontiguousarray(rgba[::-1]).ravel())
+        s = scene.render.image_settings
+        s.media_type = 'IMAGE'
+        s.file_format = 'PNG'
+        s.color_mode = 'RGBA'
+        s.color_depth = '8'
+        image.save_render(path, scene=scene)
+    finally:
+        bpy.data.images.remove(image)
+        _set_exr(scene)
+
+
+def render_frames(args) -> int:
+    import bpy
+
+    import lightcuts_addon
+    from lightcuts_addon import engine
+
+    blend = os.path.abspath(args.blend)
+    if not os.path.isfile(blend):
+        return _fail(f"{args.blend}: no such file")
+    out_dir = os.path.abspath(args.output)
+    os.makedirs(out_dir, exist_ok=True)
+
+    lightcuts_addon.register()
+    try:
+        bpy.ops.wm.open_mainfile(filepath=blend)
+    except RuntimeError as exc:
+        return _fail(f"cannot open {args.blend}: {exc}")
+    scene = bpy.context.scene
+    try:
+        _select_engine(scene)
+    except CliError as exc:
+        return _fail(str(exc))
+
+    props = scene.lightcuts
+    if args.error is not None:
+        props.error = args.error
+    if args.max_cut is not None:
+        props.max_cut = args.max_cut
+    if args.spp is not None:
+        props.spp = args.spp
+    if args.threads is not None:
+        props.threads = args.threads
+    if args.resolution_percentage is not None:
+        scene.render.resolution_percentage = args.resolution_percentage
+    for view_layer in scene.view_layers:  # all passes into the EXR
+        for prop in ("use_pass_cut_size", "use_pass_shadow_rays", "use_pass_error_bound",
+                     "use_pass_direct"):
+            setattr(view_layer.lightcuts, prop, True)
+    _set_exr(scene)
+
+    try:
+        frames = parse_frames(args.frames) if args.frames else [scene.frame_current]
+    except ValueError as exc:
+        return _fail(f"--frames: {exc}")
+    stem = os.path.splitext(os.path.basename(blend))[0]
+    failures = 0
+    for frame in frames:
+        scene.frame_set(frame)
+        _select_engine(scene)  # drivers/handlers must not have switched it
+        exr = os.path.join(out_dir, f"{stem}_{frame:04d}.exr")
+        png = os.path.join(out_dir, f"{stem}_{frame:04d}.png")
+        scene.render.filepath = exr
+        t0 = time.perf_counter()
+        try:
+            bpy.ops.render.render(write_still=True)
+        except RuntimeError as exc:
+            failures += 1
+            message = str(exc).strip().removeprefix("Error: ")
+            print(f"frame {frame}: FAILED: {message}", flush=True)
+            continue
+        record = engine.LAST_RENDER
+        result = record.get("result")
+        if record.get("error") or result is None:
+            failures += 1
+            print(f"frame {frame}: FAILED: {record.get('error') or 'no result'}", flush=True)
+            continue
+        _save_png(scene, result, png)
+        elapsed = time.perf_counter() - t0
+        stats = record["stats"]
+        print(f"frame {frame}: {stats.get('lights', 0)} lights | avg cut {stats.get('cut_mean', 0):.1f} "
+              f"| max cut {stats.get('cut_max', 0)} | {elapsed:.2f} s | {exr} | {png}"
+              + (" | CANCELLED" if record.get("cancelled") else ""), flush=True)
+        if args.phases:
+            phases = {"export": stats.get("time_export", 0.0)}
+            phases.update({k[5:]: v for k, v in stats.items()
+                           if k.startswith("time_") and k not in ("time_export", "time_render",
+                                                                  "time_blender_total")})
+            print("  phases: " + ", ".join(f"{k} {v:.2f} s" for k, v in phases.items()), flush=True)
+    return 1 if failures else 0
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return render_frames(args)
+    except CliError as exc:
+        return _fail(str(exc))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

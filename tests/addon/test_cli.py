@@ -1,0 +1,93 @@
+"""lightcuts-render: renders frames of a .blend into EXR + PNG with a summary
+line per frame, and refuses to fall back to another engine."""
+
+import os
+import subprocess
+import sys
+
+import bpy
+import pytest
+
+from blender_scenes import basic_scene
+
+pytest.importorskip("lightcuts_core.render")
+
+
+def cli_command():
+    exe = os.path.join(os.path.dirname(sys.executable), "lightcuts-render")
+    if os.path.exists(exe):
+        return [exe]
+    return [sys.executable, "-c", "import sys; from lightcuts_addon.cli import main; sys.exit(main())"]
+
+
+@pytest.fixture
+def blend_file(empty_scene, tmp_path):
+    scene = empty_scene
+    scene.render.engine = 'BLENDER_EEVEE'  # the tool must switch it
+    _, box = basic_scene(scene)
+    box.keyframe_insert("location", frame=1)
+    box.location.x = 1.5
+    box.keyframe_insert("location", frame=2)
+    path = tmp_path / "anim.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
+    return path
+
+
+def test_renders_frames_to_exr_and_png(blend_file, tmp_path):
+    out = tmp_path / "out"
+    proc = subprocess.run(cli_command() + [str(blend_file), "-o", str(out), "--frames", "1-2",
+                                           "--error", "0.05", "--max-cut", "50"],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    lines = [l for l in proc.stdout.splitlines() if l.startswith("frame ")]
+    assert len(lines) == 2, proc.stdout
+    for frame, line in zip((1, 2), lines):
+        assert line.startswith(f"frame {frame}: 1 lights | avg cut")
+        exr, png = out / f"anim_{frame:04d}.exr", out / f"anim_{frame:04d}.png"
+        assert str(exr) in line and str(png) in line
+        assert exr.stat().st_size > 0 and png.stat().st_size > 0
+    oiio = pytest.importorskip("OpenImageIO")
+    inp = oiio.ImageInput.open(str(out / "anim_0001.exr"))
+    names = []
+    sub = 0
+    while inp.seek_subimage(sub, 0):
+        names += list(inp.spec().channelnames)
+        sub += 1
+    inp.close()
+    for chan in ("Combined.R", "Cut Size.X", "Shadow Rays.X", "Error Bound.X", "Direct.G"):
+        assert any(n.endswith(chan) for n in names), names
+    png = oiio.ImageInput.open(str(out / "anim_0002.png"))
+    assert (png.spec().width, png.spec().height) == (48, 36)
+    png.close()
+
+
+def test_frame_parsing():
+    from lightcuts_addon.cli import parse_frames
+    assert parse_frames("1-3") == [1, 2, 3]
+    assert parse_frames("5") == [5]
+    assert parse_frames("1,4-5,4") == [1, 4, 5]
+    assert parse_frames("-2--1") == [-2, -1]
+    with pytest.raises(ValueError):
+        parse_frames("3-1")
+
+
+def test_refuses_without_the_engine(addon, empty_scene):
+    from lightcuts_addon.cli import CliError, _select_engine
+    scene = empty_scene
+    scene.render.engine = 'BLENDER_EEVEE'
+    addon.unregister()
+    try:
+        with pytest.raises(CliError, match="not available"):
+            _select_engine(scene)
+        assert scene.render.engine != 'LIGHTCUTS'
+    finally:
+        addon.register()
+    _select_engine(scene)
+    assert scene.render.engine == 'LIGHTCUTS'
+
+
+def test_missing_file_is_an_error(tmp_path):
+    proc = subprocess.run(cli_command() + [str(tmp_path / "nope.blend"), "-o", str(tmp_path)],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert "no such file" in proc.stderr
