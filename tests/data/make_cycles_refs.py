@@ -1,0 +1,94 @@
+"""Render the converged Cycles references of the matched scenes (run once).
+
+    .venv/bin/python tests/data/make_cycles_refs.py [KIND ...] [--samples N]
+
+For each kind of tests/addon/matched_scenes.py: two Cycles renders with
+different seeds, N/2 samples each (settings of matched_scenes.cycles_settings:
+direct light only, pixel-centre Gaussian 0.01 px filter, denoising and
+adaptive sampling off, CPU), averaged and written as
+tests/data/cycles_<kind>.exr (RGB float32, zip). The half-difference of the
+two renders estimates the noise of the average; it is printed and stored in
+the EXR header ("lightcuts:noise_rel", mean per-pixel relative luminance
+noise over the pixels brighter than 1% of the mean).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(HERE, "..", "addon"))
+
+import bpy  # noqa: E402
+import OpenImageIO as oiio  # noqa: E402
+
+import matched_scenes  # noqa: E402
+
+LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
+DEFAULT_SAMPLES = {"point": 16384, "spot": 16384, "area": 16384, "sun": 4096, "world": 16384}
+
+
+def read_rgb(path):
+    buf = oiio.ImageBuf(path)
+    px = buf.get_pixels(oiio.FLOAT)
+    if px is None:
+        raise RuntimeError(f"{path}: {buf.geterror()}")
+    return np.asarray(px)[..., :3].astype(np.float64)
+
+
+def write_rgb(path, rgb, attributes=None):
+    h, w, _ = rgb.shape
+    spec = oiio.ImageSpec(w, h, 3, oiio.FLOAT)
+    spec.attribute("compression", "zip")
+    for key, value in (attributes or {}).items():
+        spec.attribute(key, value)
+    out = oiio.ImageOutput.create(path)
+    if out is None or not out.open(path, spec):
+        raise RuntimeError(f"{path}: {oiio.geterror()}")
+    out.write_image(np.ascontiguousarray(rgb, np.float32))
+    out.close()
+
+
+def render_cycles(kind, samples, seed, tmpdir):
+    scene = matched_scenes.build_scene(kind)
+    matched_scenes.cycles_settings(scene, samples, seed)
+    path = os.path.join(tmpdir, f"{kind}_{seed}.exr")
+    scene.render.filepath = path
+    bpy.ops.render.render(write_still=True)
+    return read_rgb(path)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("kinds", nargs="*", default=list(matched_scenes.KINDS))
+    ap.add_argument("--samples", type=int, default=None, help="total samples (split over two seeds)")
+    ap.add_argument("--out", default=HERE)
+    args = ap.parse_args(argv)
+    with tempfile.TemporaryDirectory() as tmp:
+        for kind in args.kinds:
+            samples = args.samples or DEFAULT_SAMPLES[kind]
+            t0 = time.time()
+            a = render_cycles(kind, samples // 2, 1, tmp)
+            b = render_cycles(kind, samples // 2, 2, tmp)
+            ref = 0.5 * (a + b)
+            y = ref @ LUMINANCE
+            mask = y > 0.01 * y.mean()
+            noise = np.abs((a - b) @ LUMINANCE)[mask] / 2 / y[mask]
+            # |N(0, s)| has mean s sqrt(2/pi): report the rms estimate
+            noise_rel = float(np.sqrt(np.mean(noise ** 2)))
+            path = os.path.join(args.out, f"cycles_{kind}.exr")
+            write_rgb(path, ref, {"lightcuts:samples": samples, "lightcuts:noise_rel": noise_rel,
+                                  "lightcuts:kind": kind})
+            print(f"{kind}: {samples} spp, {time.time() - t0:.1f} s, per-pixel relative noise (rms) "
+                  f"{100 * noise_rel:.3f}%, mean luminance {y.mean():.5g}, {os.path.getsize(path)} bytes -> {path}",
+                  flush=True)
+
+
+if __name__ == "__main__":
+    main()
