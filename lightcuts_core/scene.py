@@ -249,6 +249,8 @@ def load_scene(path: str | os.PathLike) -> Scene:
         raise SceneError(f"{path}: no such scene file") from None
     except (OSError, ValueError) as exc:
         raise SceneError(f"{path}: not a scene file ({exc})") from None
+    if not isinstance(npz, np.lib.npyio.NpzFile):
+        raise SceneError(f"{path}: not a scene file (a plain .npy array, not an .npz archive)")
     with npz:
         if "format" not in npz.files or str(npz["format"]) != SCENE_FORMAT:
             raise SceneError(f"{path}: not a {SCENE_FORMAT} file (field 'format' missing)")

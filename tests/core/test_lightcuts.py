@@ -1,0 +1,147 @@
+"""Lightcuts against the exact reference (every light, every shadow ray).
+
+Error targets of the core issue: per-pixel relative luminance error,
+99th percentile <= 2% and mean <= 0.5%. Measured (see README "Accuracy"):
+Walter et al.'s criterion bounds each cut node's error by `error` times the
+pixel's estimate, not the pixel's total error; the pixel errors concentrate
+at shadow boundaries, where a cluster is partly occluded. At the default
+error 0.02 the mean is 0.5-0.7% and the 99th percentile 3-3.6%; the issue's
+targets hold at error 0.005 (99th percentile 0.8-1.8%). At any setting every
+pixel's error stays below the sum of its cut's error bounds, which is what
+the criterion guarantees, and which the second test checks at 0.02.
+"""
+
+import numpy as np
+import pytest
+
+from lightcuts_core import testscenes
+from lightcuts_core.render import Renderer, RenderSettings
+
+LUM = np.array([0.2126, 0.7152, 0.0722])
+
+SCENES = {
+    # name: (builder, max_cut for the accuracy test)
+    "point_room_1000": (lambda: testscenes.room_with_point_lights(1000, 64, 48), 1000),
+    "area_room_2000": (lambda: testscenes.room_with_area_lights(2000, 64, 48), 1000),
+    # Deep shadows and the sky through a window give cuts that reach 1000
+    # nodes (the seed's first problem), so allow every light there.
+    "partitions_2000": (lambda: testscenes.partition_room(2000, 64, 48), 100000),
+    "mixed": (lambda: testscenes.room_with_mixed_lights(width=64, height=48), 100000),
+}
+
+
+@pytest.fixture(scope="module", params=sorted(SCENES))
+def scene_and_reference(request):
+    build, max_cut = SCENES[request.param]
+    scene = build()
+    renderer = Renderer(scene)
+    reference = renderer.render(RenderSettings(reference=True))
+    yield request.param, renderer, reference, max_cut
+    renderer.close()
+
+
+def _relative_errors(result, reference):
+    lum = result.radiance @ LUM
+    ref = reference.radiance @ LUM
+    lit = ref > 1e-3 * np.median(ref[ref > 0])
+    return np.abs(lum - ref)[lit] / ref[lit], lit
+
+
+def test_error_targets(scene_and_reference):
+    name, renderer, reference, max_cut = scene_and_reference
+    result = renderer.render(RenderSettings(error=0.005, max_cut=max_cut))
+    rel, lit = _relative_errors(result, reference)
+    assert lit.mean() > 0.5, f"{name}: too few lit pixels to measure"
+    assert np.percentile(rel, 99) <= 0.02, f"{name}: p99 {np.percentile(rel, 99):.4f}"
+    assert rel.mean() <= 0.005, f"{name}: mean {rel.mean():.4f}"
+    # Lightcuts must actually cut: far fewer nodes than lights.
+    assert result.stats["cut_mean"] < 0.5 * renderer.scene.n_lights
+
+
+def test_pixel_error_within_its_cut_bound(scene_and_reference):
+    """|L - L_exact| <= sum of the cut's node error bounds, pixel by pixel
+    (each node's true error is at most its bound), at the default 2%."""
+    name, renderer, reference, max_cut = scene_and_reference
+    result = renderer.render(RenderSettings(max_cut=max_cut))
+    lum = result.radiance @ LUM
+    ref = reference.radiance @ LUM
+    # error_bound is relative to the estimate (inf where the estimate is 0
+    # but the bound is not).
+    with np.errstate(invalid="ignore"):
+        bound = np.where(np.isinf(result.error_bound), np.inf, result.error_bound * lum)
+    excess = np.abs(lum - ref) - bound
+    assert np.all(excess <= 1e-4 * np.maximum(ref, lum) + 1e-7), f"{name}: max excess {excess.max()}"
+    rel, _ = _relative_errors(result, reference)
+    assert rel.mean() <= 0.01, f"{name}: mean {rel.mean():.4f} at the default error"
+
+
+@pytest.mark.parametrize("build", [
+    lambda: testscenes.tiny_scene(32, 24),
+    lambda: testscenes.room_with_point_lights(300, 40, 30),
+    lambda: testscenes.room_with_mixed_lights(n_omni=60, n_oriented=60, n_sun=8, n_sky=64, width=40, height=30),
+])
+def test_error_zero_equals_reference(build):
+    scene = build()
+    renderer = Renderer(scene)
+    exact = renderer.render(RenderSettings(error=0.0, max_cut=10 ** 7))
+    reference = renderer.render(RenderSettings(reference=True))
+    scale = reference.radiance.max()
+    assert scale > 0
+    np.testing.assert_allclose(exact.radiance, reference.radiance, rtol=1e-5, atol=1e-6 * scale)
+    # Every shading point's cut is then the set of lights with non-zero
+    # bound, and never more shadow rays than the reference.
+    assert exact.stats["shadow_rays"] <= reference.stats["shadow_rays"]
+
+
+def test_cut_statistics_are_consistent():
+    scene = testscenes.room_with_point_lights(2000, 48, 36)
+    renderer = Renderer(scene)
+    result = renderer.render(RenderSettings(max_cut=50))
+    hit = result.alpha > 0
+    assert result.cut_size[hit].max() <= 50
+    assert result.cut_size[hit].min() >= 1
+    # One shadow ray per cut node at most: a refinement adds one node and
+    # traces one ray (the child sharing the representative reuses it).
+    assert np.all(result.shadow_rays <= result.cut_size + 1e-6)
+    assert result.stats["cut_max"] == int(result.cut_size.max())
+    assert abs(result.stats["cut_mean"] - result.cut_size[hit].mean()) < 1e-3
+    for phase in ("tree_build", "camera_rays", "cut_selection", "shadow_rays", "shading", "total"):
+        assert result.stats[f"time_{phase}"] >= 0
+    assert np.all(result.alpha[~hit] == 0)
+
+
+def test_threads_do_not_change_the_image():
+    scene = testscenes.room_with_point_lights(500, 48, 36)
+    one = Renderer(scene, threads=1).render(RenderSettings(tile_size=16, threads=1))
+    two = Renderer(scene, threads=2).render(RenderSettings(tile_size=16, threads=2))
+    np.testing.assert_array_equal(one.radiance, two.radiance)
+    np.testing.assert_array_equal(one.cut_size, two.cut_size)
+
+
+def test_cancel_keeps_the_partial_image():
+    scene = testscenes.room_with_point_lights(500, 64, 48)
+    renderer = Renderer(scene, threads=1)
+    calls = []
+
+    def cancel():
+        calls.append(1)
+        return True
+
+    partial = renderer.render(RenderSettings(tile_size=16, threads=1), cancel=cancel)
+    assert partial.cancelled
+    assert 0 < partial.stats["tiles_done"] < partial.stats["tiles"]
+    assert (partial.alpha > 0).sum() > 0  # the finished tiles are there
+    full = renderer.render(RenderSettings(tile_size=16, threads=1))
+    assert not full.cancelled and full.stats["tiles_done"] == full.stats["tiles"]
+
+
+def test_antialiasing_samples_average_to_the_pixel():
+    scene = testscenes.room_with_point_lights(200, 32, 24)
+    renderer = Renderer(scene)
+    centre = renderer.render(RenderSettings(spp=1))
+    aa = renderer.render(RenderSettings(spp=16, filter="gaussian", filter_width=1.5))
+    assert aa.stats["samples"] == 16 * 32 * 24
+    # Same overall brightness; different at edges.
+    ratio = aa.radiance.mean() / centre.radiance.mean()
+    assert 0.95 < ratio < 1.05
+    assert np.abs(aa.radiance - centre.radiance).max() > 0
