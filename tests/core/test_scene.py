@@ -232,8 +232,6 @@ def test_validate_coerces_dtypes():
     assert isinstance(scene.camera_fov, float)
 
 
-@pytest.mark.xfail(reason="scene.load_scene: np.load returns an ndarray for .npy files, so "
-                          "'with npz:' raises TypeError instead of SceneError (reported)")
 def test_npy_file_is_not_a_scene(tmp_path):
     path = tmp_path / "array.npy"
     np.save(path, np.zeros(3))
