@@ -24,6 +24,12 @@ class LightcutsRenderSettings(bpy.types.PropertyGroup):
                     "converted into (in total for the lights; the world gets the "
                     "same budget of directional lights)",
         default=4096, min=1, soft_max=65536)
+    emission_budget: IntProperty(
+        name="Emission Lights",
+        description="How many points emissive surfaces (Emission shader, Principled "
+                    "emission) are converted into (each a pair of oriented lights, "
+                    "at least one per emissive triangle)",
+        default=1024, min=1, soft_max=65536)
     spp: IntProperty(
         name="Samples",
         description="Camera samples per pixel",

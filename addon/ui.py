@@ -36,6 +36,7 @@ class LIGHTCUTS_RENDER_PT_settings(LightcutsPanel, bpy.types.Panel):
         col.prop(settings, "max_cut")
         col = layout.column(align=True)
         col.prop(settings, "light_budget")
+        col.prop(settings, "emission_budget")
         col = layout.column(align=True)
         col.prop(settings, "spp")
         col.prop(settings, "seed")

@@ -17,7 +17,7 @@ Diffuse BSDF: ``rho_d = Color``, no glossy lobe (roughness / Oren-Nayar
 ignored). Glossy BSDF: ``rho_s = Color``, exponent from its roughness.
 An Image Texture on a colour input contributes its average linear colour.
 Emission (an Emission shader or Principled emission) is recorded in
-``MaterialInfo.emission`` but not yet turned into lights: a warning says so.
+``MaterialInfo.emission``; ``emission.py`` turns it into oriented lights.
 Anything else (Mix Shader, Glass, textures on other inputs...) -> a warning
 naming the material and a grey diffuse default (or the unlinked value).
 """
@@ -208,8 +208,6 @@ def convert_material(material) -> tuple[MaterialInfo, list[str]]:
 
     for problem in reader.problems:
         warnings.append(f"Material '{name}': {problem}")
-    if np.any(info.emission > 0):
-        warnings.append(f"Material '{name}': emission not yet supported (it does not light the scene)")
     info.diffuse = np.clip(np.asarray(info.diffuse, np.float32), 0, 1)
     info.specular = np.clip(np.asarray(info.specular, np.float32), 0, 1)
     info.emission = np.asarray(info.emission, np.float32)
@@ -239,6 +237,10 @@ class MaterialTable:
             self.infos.append(info)
             self.index_of[key] = idx
         return idx
+
+    def emission(self) -> np.ndarray:
+        """(M,3) emitted radiance per material."""
+        return np.array([m.emission for m in self.infos], np.float32).reshape(-1, 3)
 
     def arrays(self):
         """(mat_diffuse (M,3), mat_specular (M,3), mat_exponent (M,), names)."""

@@ -10,6 +10,7 @@ from lightcuts_core.scene import Scene, SceneError
 
 from . import ExportError
 from .camera import export_camera, render_resolution
+from .emission import export_emission
 from .materials import MaterialTable
 from .mesh import GEOMETRY_TYPES, export_meshes
 
@@ -112,15 +113,23 @@ def _export_scene(depsgraph, settings, width, height, warnings) -> ExportResult:
         if not any(f"'{name}'" in w for w in warnings):
             warnings.append(f"Light '{name}': zero or negative power; ignored")
 
+    mat_diffuse, mat_specular, mat_exponent, mat_names = materials.arrays()
+    emitters, emission_warnings = export_emission(
+        meshes.tri_vertices, meshes.tri_material, materials.emission(), mat_names,
+        int(getattr(settings, "emission_budget", 1024)), seed)
+    warnings += emission_warnings
+    t4 = time.perf_counter()
+
     fields = {}
     fields.update(_light_arrays(light_arrays, LIGHT_GROUPS["omni"]))
-    fields.update(_light_arrays(light_arrays, LIGHT_GROUPS["oriented"]))
+    lights_or = _light_arrays(light_arrays, LIGHT_GROUPS["oriented"])
+    for name in LIGHT_GROUPS["oriented"]:
+        fields[name] = np.concatenate([lights_or[name], emitters[name]]).astype(np.float32)
     lights_dir = _light_arrays(light_arrays, LIGHT_GROUPS["directional"])
     world_dir = _light_arrays(world_arrays, LIGHT_GROUPS["directional"])
     for name in LIGHT_GROUPS["directional"]:
         fields[name] = np.concatenate([lights_dir[name], world_dir[name]]).astype(np.float32)
 
-    mat_diffuse, mat_specular, mat_exponent, mat_names = materials.arrays()
     lc_scene = Scene(
         tri_vertices=meshes.tri_vertices,
         tri_normals=meshes.tri_normals,
@@ -149,10 +158,11 @@ def _export_scene(depsgraph, settings, width, height, warnings) -> ExportResult:
         lc_scene.validate()
     except SceneError as exc:
         raise ExportError(f"Invalid scene: {exc}") from None
-    t4 = time.perf_counter()
+    t5 = time.perf_counter()
     stats.update(
         lights=lc_scene.n_lights, omni=lc_scene.n_omni, oriented=lc_scene.n_oriented,
         directional=lc_scene.n_directional, materials=len(mat_names),
+        emitters=int(emitters["oriented_position"].shape[0]),
         time_camera=t1 - t0, time_meshes=t2 - t1, time_lights=t3 - t2,
-        time_assemble=t4 - t3, time_total=t4 - t0)
+        time_emission=t4 - t3, time_assemble=t5 - t4, time_total=t5 - t0)
     return ExportResult(lc_scene, warnings, stats)

@@ -132,12 +132,12 @@ def test_diffuse_bsdf_and_image_texture_average(addon):
     np.testing.assert_allclose(info2.diffuse / (1 - 0.04), [0.5, 0.0, 0.5], rtol=1e-4)
 
 
-def test_emission_is_recorded_with_a_warning(addon):
+def test_emission_is_recorded(addon):
     from lightcuts_addon.export.materials import convert_material
     mat, _ = principled("Glow", **{"Emission Color": (1.0, 0.5, 0.25, 1.0), "Emission Strength": 4.0})
     info, warnings = convert_material(mat)
     np.testing.assert_allclose(info.emission, [4.0, 2.0, 1.0])
-    assert any("'Glow'" in w and "emission" in w for w in warnings)
+    assert warnings == []
 
 
 def test_textured_roughness_warns(addon):
