@@ -70,8 +70,6 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
         props = scene.lightcuts
         t_start = time.perf_counter()
 
-        if scene.render.use_border:
-            self._report('WARNING', "Render region (border) is ignored: rendering the full frame")
 
         self.update_stats("", "Lightcuts | exporting scene")
         try:
@@ -94,6 +92,7 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
             return
 
         width, height = lc_scene.width, lc_scene.height
+        self._border = _border_rect(scene, width, height)
         layer_name = depsgraph.view_layer.name
         pass_names = ["Combined"] + [p.name for p in enabled_passes(depsgraph.view_layer)]
         n_lights = lc_scene.n_lights
@@ -136,16 +135,19 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
 
     def _write(self, result, layer_name, pass_names, width, height, region):
         """Write ``pass_names`` of a core result: a region (x0, y0, x1, y1,
-        core top-down pixel bounds) or the whole frame."""
+        core top-down pixel bounds) or the whole frame, clipped to the render
+        region (border) when there is one."""
+        bx0, by0, bx1, by1 = getattr(self, "_border", None) or (0, 0, width, height)
         if region is None:
-            x0, y0, x1, y1 = 0, 0, width, height
-        else:
-            x0, y0, x1, y1 = (int(v) for v in region)
+            region = (0, 0, width, height)
+        x0, y0, x1, y1 = (int(v) for v in region)
+        x0, y0, x1, y1 = max(x0, bx0), max(y0, by0), min(x1, bx1), min(y1, by1)
         w, h = x1 - x0, y1 - y0
         if w <= 0 or h <= 0:
             return
-        # Blender's rows count from the bottom.
-        render_result = self.begin_result(x0, height - y1, w, h, layer=layer_name)
+        # Result coordinates are relative to the render region's lower-left
+        # corner, rows counting from the bottom.
+        render_result = self.begin_result(x0 - bx0, by1 - y1, w, h, layer=layer_name)
         try:
             layer = render_result.layers[0]
             for name in pass_names:
@@ -160,6 +162,21 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
                 bpass.rect.foreach_set(pixels)
         finally:
             self.end_result(render_result)
+
+
+def _border_rect(scene, width, height):
+    """The render region (border) in the core's top-down pixel bounds
+    (x0, y0, x1, y1), rounded as Blender does (truncation); the full frame
+    without a border. The whole frame is rendered; only the region is
+    written (Blender's render result covers only the region)."""
+    r = scene.render
+    if not r.use_border:
+        return (0, 0, width, height)
+    x0, x1 = int(r.border_min_x * width), int(r.border_max_x * width)
+    ymin, ymax = int(r.border_min_y * height), int(r.border_max_y * height)
+    if x1 <= x0 or ymax <= ymin:
+        return (0, 0, width, height)
+    return (x0, height - ymax, x1, height - ymin)
 
 
 def _cut_mean(result):

@@ -1,6 +1,7 @@
 """The engine is registered and selectable; settings, panels and passes."""
 
 import bpy
+import numpy as np
 import pytest
 
 from blender_scenes import basic_scene
@@ -89,3 +90,66 @@ def test_pass_toggles_reach_the_compositor(empty_scene):
     vl.use_pass_shadow_rays = False
     outputs = {s.name for s in rl.outputs if s.enabled}
     assert "Shadow Rays" not in outputs and "Cut Size" in outputs
+
+
+def test_progressive_tiles_are_written(empty_scene, monkeypatch):
+    """When the core hands the partial result to progress(), each finished
+    tile is written (begin_result/end_result on the tile's rectangle)."""
+    pytest.importorskip("lightcuts_core.render")
+    from lightcuts_addon import engine
+    from lightcuts_core.render import Tile
+    basic_scene(empty_scene)
+    real = engine.core_render
+    regions = []
+
+    def core_with_partials(scene, settings, progress=None, cancel=None):
+        result = real(scene, settings)
+        tiles = [Tile(0, 0, 24, 18), Tile(24, 0, 48, 18), Tile(0, 18, 48, 36)]
+        for i, tile in enumerate(tiles):
+            progress((i + 1) / len(tiles), tile, result)
+        return result
+
+    original_write = engine.LightcutsRenderEngine._write
+
+    def spy(self, result, layer_name, pass_names, width, height, region):
+        regions.append(region)
+        return original_write(self, result, layer_name, pass_names, width, height, region)
+
+    monkeypatch.setattr(engine, "core_render", core_with_partials)
+    monkeypatch.setattr(engine.LightcutsRenderEngine, "_write", spy)
+    from blender_scenes import render_lightcuts
+    record = render_lightcuts(empty_scene)
+    assert record["error"] is None
+    assert regions == [(0, 0, 24, 18), (24, 0, 48, 18), (0, 18, 48, 36), None]
+
+
+@pytest.mark.parametrize("crop", [False, True])
+def test_border_render_writes_the_region(empty_scene, tmp_path, crop):
+    oiio = pytest.importorskip("OpenImageIO")
+    pytest.importorskip("lightcuts_core.render")
+    from lightcuts_addon import engine
+    scene = empty_scene
+    basic_scene(scene)
+    r = scene.render
+    r.use_border = True
+    r.use_crop_to_border = crop
+    r.border_min_x, r.border_max_x = 0.25, 0.75
+    r.border_min_y, r.border_max_y = 0.5, 1.0  # the top half
+    r.image_settings.file_format = 'OPEN_EXR'
+    r.image_settings.color_depth = '32'
+    r.filepath = str(tmp_path / "border.exr")
+    bpy.ops.render.render(write_still=True)
+    record = engine.LAST_RENDER
+    assert record["error"] is None, record["reports"]
+    img = oiio.ImageBuf(str(tmp_path / "border.exr"))
+    spec = img.spec()
+    pixels = img.get_pixels(oiio.FLOAT).reshape(spec.height, spec.width, -1)
+    full = record["result"].radiance
+    want = full[0:18, 12:36]
+    if crop:
+        assert (spec.width, spec.height) == (24, 18)
+        np.testing.assert_allclose(pixels[..., :3], want, rtol=1e-5, atol=1e-6)
+    else:
+        assert (spec.width, spec.height) == (48, 36)
+        np.testing.assert_allclose(pixels[0:18, 12:36, :3], want, rtol=1e-5, atol=1e-6)
+        assert np.all(pixels[18:, :, :3] == 0)
