@@ -134,3 +134,40 @@ def test_lightcuts_engine_matches_cycles(kind, addon, tmp_path):
     import OpenImageIO as oiio
     img = np.asarray(oiio.ImageBuf(scene.render.filepath).get_pixels(oiio.FLOAT), np.float64)[..., :3]
     _check(kind, img, "lightcuts")
+
+
+def test_instanced_lights_are_exported_per_instance():
+    scene = matched_scenes.build_scene("point")
+    coll = bpy.data.collections.new("LampSet")
+    light = bpy.data.lights.new("Lamp", "POINT")
+    light.energy = 4 * np.pi          # I = 1 W/sr
+    lamp = bpy.data.objects.new("Lamp", light)
+    lamp.location = (0.0, 0.0, 1.0)
+    coll.objects.link(lamp)
+    for i, x in enumerate((-3.0, 3.0)):
+        empty = bpy.data.objects.new(f"LampInstance{i}", None)
+        empty.instance_type = "COLLECTION"
+        empty.instance_collection = coll
+        empty.location = (x, 2.0, 0.5)
+        scene.collection.objects.link(empty)
+    arrays, warnings = check_units.lights_mod.export_lights(bpy.context.evaluated_depsgraph_get(), 16, 0)
+    assert not warnings
+    pos = arrays["omni_position"]
+    assert pos.shape == (5, 3)          # 3 scene lights + 2 instances (the collection is not linked)
+    inst = pos[np.isclose(arrays["omni_intensity"][:, 0], 1.0)]
+    np.testing.assert_allclose(sorted(map(tuple, inst)), [(-3.0, 2.0, 1.5), (3.0, 2.0, 1.5)], atol=1e-6)
+
+
+def test_unsupported_light_features_warn_by_name():
+    scene = matched_scenes.build_scene("area")
+    bpy.data.objects["AreaDisk"].data.spread = np.radians(60)
+    spot_light = bpy.data.lights.new("SquareSpot", "SPOT")
+    spot_light.use_square = True
+    spot = bpy.data.objects.new("SquareSpot", spot_light)
+    spot.location = (0, 0, 3)
+    scene.collection.objects.link(spot)
+    arrays, warnings = check_units.lights_mod.export_lights(bpy.context.evaluated_depsgraph_get(), 64, 0)
+    assert any("AreaDisk" in w and "spread" in w for w in warnings), warnings
+    assert any("SquareSpot" in w and "square" in w for w in warnings), warnings
+    assert arrays["omni_position"].shape == (1, 3)
+    assert arrays["oriented_position"].shape == (64, 3)
