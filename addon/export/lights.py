@@ -16,7 +16,9 @@ Common to every type
 - power P = ``energy * 2 ** exposure`` (W; W/m^2 for suns).
 - A light whose power or colour is zero or negative is skipped with a warning
   naming it (Cycles would subtract light for a negative power; the core
-  cannot, and a zero light is useless).
+  cannot, and a zero light is useless). Cycles portals (area lights with
+  ``cycles.is_portal``) emit nothing and are skipped; a light with shadows
+  off still casts them here (warning).
 
 Point (``omni_*``, cos_half = -2, i.e. no cone)
 - I = colour * P / (4 pi) W/sr                   measured ratio 0.99997
@@ -203,9 +205,15 @@ def export_lights(depsgraph, light_budget: int, seed: int):
         if np.any(colour < 0):
             warnings.append(f"Light {name}: negative colour channels clamped to 0")
             colour = np.maximum(colour, 0.0)
+        if light.type == "AREA" and getattr(getattr(light, "cycles", None), "is_portal", False):
+            # a Cycles portal only guides world sampling; it emits nothing
+            warnings.append(f"Light {name}: a portal, skipped (portals emit no light)")
+            continue
         w = _node_warning(light, name)
         if w:
             warnings.append(w)
+        if not getattr(light, "use_shadow", True):
+            warnings.append(f"Light {name}: 'Cast Shadow' is off, but Lightcuts always traces its shadows")
         normalize = bool(getattr(light, "normalize", True))
         position = matrix[:3, 3].copy()
         kind = light.type
