@@ -1,0 +1,121 @@
+"""Benchmark: Lightcuts against the exact reference in a many-light room.
+
+    python -m lightcuts_core.bench [--sizes 1000 4000 16000 64000]
+                                   [--width 640 --height 480]
+                                   [--ref-pixels 4096] [--error 0.02]
+
+For each light count N it renders the deterministic room of
+``testscenes.room_with_point_lights`` with Lightcuts (whole image), then the
+exact reference (every light, every shadow ray) in the same run. The reference
+of a whole 640x480 image at N = 64,000 would trace 2e10 shadow rays, so it is
+rendered on a fixed, seeded subset of pixels and its time scaled by
+(pixels / subset); the script says so on every line where it does. Error
+percentiles compare Lightcuts and the reference on the same pixels.
+
+Targets (core issue): N = 4,000: average cut <= 160 and speedup >= 10x;
+N = 64,000: average cut <= 400 and speedup >= 50x; Lightcuts' time <= 3x the
+time Embree spends on its rays (the per-phase times say where the rest goes).
+Phase times of the tile workers are summed over threads (CPU seconds).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import numpy as np
+
+from . import testscenes
+from .render import Renderer, RenderSettings
+
+LUM = np.array([0.2126, 0.7152, 0.0722])
+
+
+def pixel_subset(width: int, height: int, count: int, seed: int = 1) -> np.ndarray:
+    """(count, 2) distinct (x, y) pixels chosen with a seeded generator."""
+    count = min(count, width * height)
+    flat = np.sort(np.random.default_rng(seed).choice(width * height, size=count, replace=False))
+    return np.stack([flat % width, flat // width], axis=1)
+
+
+def run(sizes, width, height, ref_pixels, error, max_cut, threads, out=sys.stdout):
+    print(f"# Lightcuts benchmark: room_with_point_lights at {width}x{height}, error {error}, "
+          f"max_cut {max_cut}, threads {threads or 'all'}", file=out)
+    print("# times in seconds; phase times summed over worker threads; 'ref' is the exact "
+          "reference", file=out)
+    rows = []
+    for n in sizes:
+        scene = testscenes.room_with_point_lights(n, width, height)
+        renderer = Renderer(scene, threads=threads)
+        t0 = time.perf_counter()
+        lc = renderer.render(RenderSettings(error=error, max_cut=max_cut, threads=threads))
+        t_lc = time.perf_counter() - t0
+        n_pixels = width * height
+        subset = None if ref_pixels >= n_pixels else pixel_subset(width, height, ref_pixels)
+        t0 = time.perf_counter()
+        ref = renderer.render(RenderSettings(reference=True, threads=threads), pixels=subset)
+        t_ref_run = time.perf_counter() - t0
+        if subset is None:
+            xs, ys = np.divmod(np.arange(n_pixels), width)[::-1]
+            t_ref, scaled = t_ref_run, ""
+        else:
+            xs, ys = subset[:, 0], subset[:, 1]
+            t_ref = t_ref_run * n_pixels / len(subset)
+            scaled = f" (reference on {len(subset)} pixels, time scaled x{n_pixels / len(subset):.1f})"
+        lum_lc = lc.radiance[ys, xs] @ LUM
+        lum_ref = ref.radiance[ys, xs] @ LUM
+        lit = lum_ref > 1e-3 * np.median(lum_ref[lum_ref > 0])
+        rel = np.abs(lum_lc - lum_ref)[lit] / lum_ref[lit]
+        s = lc.stats
+        work = s["time_cut_selection"] + s["time_shading"] + s["time_shadow_rays"]
+        row = dict(n=n, cut_mean=s["cut_mean"], cut_max=s["cut_max"], rays=s["shadow_rays_per_pixel"],
+                   t_lc=t_lc, t_ref=t_ref, speedup=t_ref / t_lc, mean=100 * rel.mean(),
+                   p99=100 * np.percentile(rel, 99), p999=100 * np.percentile(rel, 99.9),
+                   embree=s["time_shadow_rays"], work=work, stats=s)
+        rows.append(row)
+        print(f"N={n:6d} | cut mean {row['cut_mean']:6.1f} max {row['cut_max']:4d} | "
+              f"{row['rays']:6.1f} shadow rays/px | lightcuts {t_lc:7.1f} s | ref {t_ref:8.1f} s | "
+              f"speedup {row['speedup']:6.1f}x | rel. error mean {row['mean']:.2f}% p99 {row['p99']:.2f}% "
+              f"p99.9 {row['p999']:.2f}%{scaled}", file=out, flush=True)
+        print(f"         phases: tree {s['time_tree_build']:.2f} s, bvh {s['time_bvh_build']:.2f} s, "
+              f"camera rays {s['time_camera_rays']:.2f} s, cut selection {s['time_cut_selection']:.1f} s, "
+              f"shading {s['time_shading']:.1f} s, shadow rays (embree) {s['time_shadow_rays']:.1f} s | "
+              f"lightcuts work / embree time = {work / max(row['embree'], 1e-9):.1f}x",
+              file=out, flush=True)
+        renderer.close()
+    by_n = {r["n"]: r for r in rows}
+    checks = []
+    if 4000 in by_n:
+        r = by_n[4000]
+        checks.append(("N=4000 average cut <= 160", r["cut_mean"] <= 160, f"{r['cut_mean']:.1f}"))
+        checks.append(("N=4000 speedup >= 10x", r["speedup"] >= 10, f"{r['speedup']:.1f}x"))
+    if 64000 in by_n:
+        r = by_n[64000]
+        checks.append(("N=64000 average cut <= 400", r["cut_mean"] <= 400, f"{r['cut_mean']:.1f}"))
+        checks.append(("N=64000 speedup >= 50x", r["speedup"] >= 50, f"{r['speedup']:.1f}x"))
+    for r in rows:
+        checks.append((f"N={r['n']} lightcuts work <= 3x embree time", r["work"] <= 3 * r["embree"],
+                       f"{r['work'] / max(r['embree'], 1e-9):.1f}x"))
+    for label, ok, value in checks:
+        print(f"target {label}: {'met' if ok else 'NOT met'} ({value})", file=out)
+    return rows
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m lightcuts_core.bench", description=__doc__.split("\n")[0])
+    parser.add_argument("--sizes", type=int, nargs="+", default=[1000, 4000, 16000, 64000])
+    parser.add_argument("--width", type=int, default=640)
+    parser.add_argument("--height", type=int, default=480)
+    parser.add_argument("--ref-pixels", type=int, default=4096,
+                        help="pixels of the exact reference (all pixels if >= width*height)")
+    parser.add_argument("--error", type=float, default=0.02)
+    parser.add_argument("--max-cut", type=int, default=1000)
+    parser.add_argument("--threads", type=int, default=None)
+    args = parser.parse_args(argv)
+    run(args.sizes, args.width, args.height, args.ref_pixels, args.error, args.max_cut, args.threads)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
