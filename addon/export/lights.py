@@ -60,6 +60,13 @@ Sun (``directional_*``)
   0.78540 for 60 deg, 0.02386 for 10 deg), colour * P at angle 0 (0.99999).
 - direction = the light's +Z (pointing from the scene to the sun).
 
+Matched scenes (tests/addon/matched_scenes.py: a floor and two boxes, three
+or four lights of one type each, 64 x 48, converged Cycles references in
+tests/data), the exported lights rendered exactly (every light, every
+shadow ray; tests/data/check_units.py, budget 4,096) / Cycles, luminance
+over the lit pixels: point 1.0000, spot 1.0001, area 1.0001, sun 1.0000,
+world (export/world.py) 0.9998; mean per-pixel error 0.01-0.11%.
+
 Budget: every point/spot light is one omni light and a sun of angle 0 one
 directional light, outside the budget. ``light_budget`` samples are shared
 among area lights and suns with an angle: suns get an equal share each
