@@ -137,6 +137,7 @@ def build(scenes_dir: str, out_path: str):
     scene["credits"] = CREDITS
 
     os.makedirs(os.path.dirname(os.path.abspath(out_path)), exist_ok=True)
+    bpy.context.preferences.filepaths.save_version = 0   # no .blend1 backups
     bpy.ops.wm.save_as_mainfile(filepath=os.path.abspath(out_path), compress=True)
     n_tris = sum(len(o.data.polygons) for o in scene.objects if o.type == "MESH")
     print(f"make_conference: {len(fixtures)} area lights, {n_tris} faces, engine {scene.render.engine} "

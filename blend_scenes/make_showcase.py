@@ -193,6 +193,7 @@ def build(out_path):
     scene.render.engine = "LIGHTCUTS" if register_engine() else "CYCLES"
 
     os.makedirs(os.path.dirname(os.path.abspath(out_path)), exist_ok=True)
+    bpy.context.preferences.filepaths.save_version = 0   # no .blend1 backups
     bpy.ops.wm.save_as_mainfile(filepath=os.path.abspath(out_path), compress=True)
     print(f"make_showcase: engine {scene.render.engine} -> {out_path} "
           f"({os.path.getsize(out_path) / 1e6:.2f} MB)")
