@@ -36,13 +36,27 @@ it. The remaining roundings (projections, square roots, powers) are covered by
 (4) multiplying the final bound by (1 + 1e-4).
 A bound is exactly 0 only when the inflated quantities are still <= 0, i.e.
 when every light of the node certainly contributes 0.
+
+Implementation (speed; the arithmetic is the one above): everything is column
+arithmetic on (R,) float32 arrays, in chunks of CHUNK pairs so that the
+temporaries stay in cache. The box is kept doubled, c2 = lo + hi = 2c and
+s = lo - hi = -2h (and the margin doubled): scaling by 2 is exact in binary
+floating point, so every projection is exactly twice the one above and the
+cosines (ratios) are unchanged; max(lo, -hi) of a projection is computed as
+|c.a| - h.|a| (exact: the same rounded operation). The geometric gap uses lo
+and -hi = x - bbox_max themselves (exact negation of bbox_max - x).
+``error_bound`` fuses the per-channel bound with the caller's error
+``luminance(bound * node_intensity)`` through a NodeTable (node boxes, the
+intensity pre-weighted by LUMINANCE / pi, the frame of the normal cone), so
+that the error of a pair costs a few scalar products.
 """
+
 
 from __future__ import annotations
 
 import numpy as np
 
-from .shading import INV_2PI, INV_PI, ShadingPoints, orthonormal_basis, powf, take
+from .shading import INV_2PI, INV_PI, LUMINANCE, ShadingPoints, orthonormal_basis, powf
 
 # float32 safety factors (see the module docstring)
 BOX_MARGIN = np.float32(4e-6)      # absolute, times the box's L1 extent |c| + h
@@ -51,59 +65,209 @@ CONE_COS_WIDEN = np.float32(4e-7)
 EMITTER_COS_EPS = np.float32(1e-6)
 BOUND_INFLATE = np.float32(1 + 1e-4)
 
-
-def _rotated_box(frame: np.ndarray, c: np.ndarray, h: np.ndarray, margin: np.ndarray):
-    """Bounding box of the box (centre c (R,3), half extent h (R,3)) expressed
-    in the frames ``frame`` (R,A,3) (rows = unit axes), inflated by margin
-    (R,). Returns (lo, hi), each (R,A) float32."""
-    pc = np.einsum("rak,rk->ra", frame, c)
-    ph = np.einsum("rak,rk->ra", np.abs(frame), h)
-    ph += margin[:, None]
-    return pc - ph, pc + ph
+CHUNK = 16384                       # pairs per pass (temporaries of 64 kB)
+_TINY = np.float32(1e-45)           # smallest float32 subnormal: max(den, _TINY) == den if den > 0
+_F32 = np.float32
 
 
-def _cos_ub(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """Box trick, clamped: max(0, max cos(angle to z)) over the rotated box
-    [lo, hi] (each (R,3), columns x, y, z) -> (R,) float32 in [0, 1].
+# ---------------------------------------------------------------------------
+# column kernels: lists of (r,) float32 arrays
 
-    Walter et al. 2005, sec. 4.1: cos_ub = M_z / sqrt(mx^2 + my^2 + M_z^2),
-    0 if M_z <= 0.
-    """
-    mz = hi[:, 2]
-    # distance of [m_x, M_x] from 0: 0 if it straddles 0, else min(|m_x|, |M_x|)
-    gx = np.maximum(np.maximum(lo[:, 0], -hi[:, 0]), 0)
-    gy = np.maximum(np.maximum(lo[:, 1], -hi[:, 1]), 0)
-    pos = np.maximum(mz, 0)
-    den = gx * gx
-    den += gy * gy
-    den += pos * pos
+
+def _box(bmin, bmax, x):
+    """The box of vectors p - x for p in [bmin, bmax] (each (r,3), x None =
+    the origin): lo = bmin - x, nhi = x - bmax = -hi (lists of 3 columns),
+    c2 = lo + hi, s = lo - hi (= 2c, -2h) and m2 = 2 * margin."""
+    if x is None:
+        lo = [bmin[:, k] for k in range(3)]
+        nhi = [np.negative(bmax[:, k]) for k in range(3)]
+    else:
+        lo = [np.subtract(bmin[:, k], x[:, k]) for k in range(3)]
+        nhi = [np.subtract(x[:, k], bmax[:, k]) for k in range(3)]
+    c2 = [np.subtract(lo[k], nhi[k]) for k in range(3)]
+    s = [np.add(lo[k], nhi[k]) for k in range(3)]
+    # m2 = BOX_MARGIN * sum_k (|c2_k| - s_k)
+    m2 = np.abs(c2[0])
+    m2 -= s[0]
+    t = np.abs(c2[1])
+    t -= s[1]
+    m2 += t
+    np.abs(c2[2], out=t)
+    t -= s[2]
+    m2 += t
+    m2 *= BOX_MARGIN
+    return lo, nhi, c2, s, m2
+
+
+def _proj(a, c2, s, m2):
+    """Projection of the doubled box on the unit axis a (3 columns):
+    (c2.a, 2 (h.|a| + margin)), each (r,)."""
+    pc = a[0] * c2[0]
+    t = a[1] * c2[1]
+    pc += t
+    np.multiply(a[2], c2[2], out=t)
+    pc += t
+    q = np.abs(a[0])
+    q *= s[0]
+    np.abs(a[1], out=t)
+    t *= s[1]
+    q += t
+    np.abs(a[2], out=t)
+    t *= s[2]
+    q += t
+    np.subtract(m2, q, out=q)          # s <= 0: m2 - q = 2 (margin + h.|a|)
+    return pc, q
+
+
+def _gap(pc, ph):
+    """max(0, lo, -hi) of the projection [pc - ph, pc + ph] (in place)."""
+    np.abs(pc, out=pc)
+    pc -= ph
+    np.maximum(pc, 0, out=pc)
+    return pc
+
+
+def _cos_ub_cols(frame, c2, s, m2):
+    """Box trick, clamped: max(0, max cos(angle to z)) over the box in the
+    frame (3 axes of 3 columns: t, b, z) -> (r,) float32 in [0, 1]."""
+    gx = _gap(*_proj(frame[0], c2, s, m2))
+    gy = _gap(*_proj(frame[1], c2, s, m2))
+    pz, hz = _proj(frame[2], c2, s, m2)
+    pz += hz                            # M_z
+    np.maximum(pz, 0, out=pz)
+    den = np.multiply(gx, gx, out=gx)
+    gy *= gy
+    den += gy
+    np.multiply(pz, pz, out=gy)
+    den += gy
     np.sqrt(den, out=den)
-    return np.divide(pos, den, out=np.zeros_like(pos), where=den > 0)
+    np.maximum(den, _TINY, out=den)     # den == 0 only if M_z == 0: 0 / tiny = 0
+    return np.divide(pz, den, out=den)
 
 
-def _cos_sin_min_angle(lo: np.ndarray, hi: np.ndarray):
-    """(cos t, sin t) of t = the smallest angle between z and a vector of the
-    rotated box [lo, hi] (each (R,3)); unlike _cos_ub also for boxes entirely
-    below the xy plane (needed for cones of emitter normals).
+def _emitter_cos_cols(cone_frame, cos_b, sin_b, c2, s, m2):
+    """Upper bound (r,) of max(0, dot(n_l, (x - p)/|x - p|)) over the box and
+    the cone (see emitter_cos_ub); the box {x - p} has centre -c: the
+    projections negate, the half extents do not."""
+    px, hx = _proj(cone_frame[0], c2, s, m2)
+    py, hy = _proj(cone_frame[1], c2, s, m2)
+    pz, hz = _proj(cone_frame[2], c2, s, m2)
+    mz = np.subtract(hz, pz, out=hz)    # M_z of {x - p} = -pz + hz
+    below = mz <= 0
+    # M_z > 0: the nearest vector has the smallest |x|, |y| (max(0, lo, -hi));
+    # M_z <= 0: cos = z/|v| is largest with the largest |x|, |y| (|c| + h)
+    r2 = None
+    for p, h in ((px, hx), (py, hy)):
+        np.abs(p, out=p)
+        far = p + h
+        far *= below
+        p -= h
+        np.maximum(p, far, out=p)       # (far >= near >= 0 when below)
+        np.maximum(p, 0, out=p)
+        p *= p
+        if r2 is None:
+            r2 = p
+        else:
+            r2 += p
+    length = mz * mz
+    length += r2
+    np.sqrt(length, out=length)
+    zero = length <= 0
+    any_zero = bool(zero.any())
+    if any_zero:
+        length[zero] = 1
+    cos_t = np.divide(mz, length, out=mz)
+    np.sqrt(r2, out=r2)
+    sin_t = np.divide(r2, length, out=r2)
+    cos_ub = np.multiply(cos_t, cos_b, out=length)
+    sin_t *= sin_b
+    cos_ub += sin_t
+    cos_ub += EMITTER_COS_EPS
+    inside_cone = cos_t >= cos_b        # theta_min <= b (incl. whole sphere)
+    if any_zero:
+        inside_cone |= zero
+    np.maximum(cos_ub, inside_cone, out=cos_ub)
+    np.minimum(cos_ub, 1, out=cos_ub)
+    np.maximum(cos_ub, 0, out=cos_ub)
+    return cos_ub
 
-    M_z > 0: the nearest vector is (mx, my, M_z) with the smallest |x|, |y|;
-    M_z <= 0: cos = z/|v| is largest with z = M_z and the largest |x|, |y|.
-    sin t is computed from the x, y extents directly (accurate near t = 0).
-    """
-    mz = hi[:, 2]
-    above = mz > 0
-    gx = np.maximum(np.maximum(lo[:, 0], -hi[:, 0]), 0)
-    gy = np.maximum(np.maximum(lo[:, 1], -hi[:, 1]), 0)
-    fx = np.maximum(np.abs(lo[:, 0]), np.abs(hi[:, 0]))
-    fy = np.maximum(np.abs(lo[:, 1]), np.abs(hi[:, 1]))
-    rx = np.where(above, gx, fx)
-    ry = np.where(above, gy, fy)
-    r2 = rx * rx + ry * ry
-    length = np.sqrt(r2 + mz * mz)
-    ok = length > 0
-    cos_t = np.divide(mz, length, out=np.ones_like(mz), where=ok)
-    sin_t = np.divide(np.sqrt(r2), length, out=np.zeros_like(mz), where=ok)
-    return cos_t, sin_t
+
+def _geometric(lo, nhi):
+    """(d2, inside, G_ub = BOUND_INFLATE / d_min^2, inf inside) from the box
+    of p - x: per axis gap max(lo, -hi, 0)."""
+    d2 = None
+    for k in range(3):
+        gap = np.maximum(lo[k], nhi[k])
+        np.maximum(gap, 0, out=gap)
+        gap *= gap
+        if d2 is None:
+            d2 = gap
+        else:
+            d2 += gap
+    inside = d2 <= 0
+    with np.errstate(divide="ignore"):
+        g = np.divide(BOUND_INFLATE, d2, out=d2)
+    return g, inside
+
+
+def _frame_cols(frame):
+    """(r,3,3) rows t, b, z -> 3 axes of 3 column views."""
+    return [[frame[:, a, k] for k in range(3)] for a in range(3)]
+
+
+def _cone_frames(cone_axis, cone_cos):
+    """Per pair or per node: (t, b, axis) frames (r,3,3), cos_b, sin_b (r,) of
+    the widened cone."""
+    frame = np.empty((cone_axis.shape[0], 3, 3), np.float32)
+    frame[:, 2] = cone_axis
+    frame[:, 0], frame[:, 1] = orthonormal_basis(frame[:, 2])
+    # widen the cone slightly: cone_cos is itself a rounded float32 cosine
+    cos_b = np.clip(np.asarray(cone_cos, np.float32), -1, 1) - CONE_COS_WIDEN
+    sin_b = np.sqrt(np.maximum(1 - cos_b * cos_b, 0))
+    return frame, cos_b, sin_b
+
+
+def _pick(a, sel):
+    """Rows sel (index array or slice) of a."""
+    return a[sel] if isinstance(sel, slice) else np.take(a, sel, axis=0)
+
+
+def _glossy_lobe(points, rows, gi, c2, s, m2):
+    """Phong lobe bound (n+2)/(2pi) cos_lobe_ub^n for the glossy pairs gi
+    (their points ``rows``) -> (rg,) float32 (the specular albedo not
+    applied)."""
+    c2g = [np.take(v, gi) for v in c2]
+    sg = [np.take(v, gi) for v in s]
+    m2g = np.take(m2, gi)
+    cos_lobe = _cos_ub_cols(_frame_cols(np.take(points.frame_mirror, rows, axis=0)), c2g, sg, m2g)
+    cos_lobe *= LOBE_INFLATE
+    np.minimum(cos_lobe, 1, out=cos_lobe)
+    n = np.take(points.exponent, rows)
+    lobe = powf(cos_lobe, n)
+    n = n + 2
+    n *= INV_2PI
+    lobe *= n
+    return lobe
+
+
+def _glossy_rows(points, sel, any_glossy):
+    """(gi, rows): the pairs of the chunk whose point is glossy, and those
+    points; None if there are none."""
+    if not any_glossy:
+        return None
+    flags = _pick(points.glossy, sel)
+    if not flags.any():
+        return None
+    gi = np.flatnonzero(flags)
+    if isinstance(sel, slice):
+        rows = gi + sel.start
+    else:
+        rows = np.take(sel, gi)
+    return gi, rows
+
+
+# ---------------------------------------------------------------------------
+# public API
 
 
 def emitter_cos_ub(c: np.ndarray, h: np.ndarray, margin: np.ndarray,
@@ -117,21 +281,44 @@ def emitter_cos_ub(c: np.ndarray, h: np.ndarray, margin: np.ndarray,
     theta_min <= b, else cos(theta_min - b) = cos t cos b + sin t sin b
     (triangle inequality on the sphere), computed without acos.
     """
-    frame = np.empty((c.shape[0], 3, 3), np.float32)
-    frame[:, 2] = cone_axis
-    frame[:, 0], frame[:, 1] = orthonormal_basis(frame[:, 2])
-    # {x - p} = centre -c, half extent h
-    lo, hi = _rotated_box(frame, -c, h, margin)
-    cos_t, sin_t = _cos_sin_min_angle(lo, hi)
-    # widen the cone slightly: cone_cos is itself a rounded float32 cosine
-    cos_b = np.clip(np.asarray(cone_cos, np.float32), -1, 1) - CONE_COS_WIDEN
-    sin_b = np.sqrt(np.maximum(1 - cos_b * cos_b, 0))
-    cos_ub = cos_t * cos_b
-    cos_ub += sin_t * sin_b
-    cos_ub += EMITTER_COS_EPS
-    cos_ub[cos_t >= cos_b] = 1          # theta_min <= b (incl. whole sphere)
-    np.clip(cos_ub, 0, 1, out=cos_ub)
-    return cos_ub
+    c = np.asarray(c, np.float32)
+    h = np.asarray(h, np.float32)
+    c2 = [c[:, k] * 2 for k in range(3)]
+    s = [h[:, k] * -2 for k in range(3)]
+    m2 = np.asarray(margin, np.float32) * 2
+    frame, cos_b, sin_b = _cone_frames(np.asarray(cone_axis, np.float32), cone_cos)
+    return _emitter_cos_cols(_frame_cols(frame), cos_b, sin_b, c2, s, m2)
+
+
+def _upper_bound_chunk(kind, points, sel, bbox_min, bbox_max, cone, any_glossy):
+    x = None if kind == "directional" else _pick(points.position, sel)
+    lo, nhi, c2, s, m2 = _box(bbox_min, bbox_max, x)
+    # Material term (sec. 4.1): rho_d/pi + rho_s (n+2)/(2pi) cos_lobe_ub^n,
+    # times the receiver cosine bound cos_ub(normal), each by the box trick.
+    cos_recv = _cos_ub_cols(_frame_cols(_pick(points.frame_normal, sel)), c2, s, m2)
+    mat = _pick(points.diffuse, sel) * INV_PI
+    glossy = _glossy_rows(points, sel, any_glossy)
+    if glossy is not None:
+        gi, rows = glossy
+        lobe = _glossy_lobe(points, rows, gi, c2, s, m2)
+        mat[gi] += np.take(points.specular, rows, axis=0) * lobe[:, None]
+    mat *= cos_recv[:, None]
+    if kind == "directional":
+        # G = 1
+        mat *= BOUND_INFLATE
+        return mat
+    g, inside = _geometric(lo, nhi)
+    if cone is not None:
+        g *= _emitter_cos_cols(*cone, c2, s, m2)
+    ii = np.flatnonzero(inside) if inside.any() else None
+    if ii is not None:
+        pos_in = np.take(mat, ii, axis=0) > 0
+    with np.errstate(invalid="ignore", over="ignore"):
+        mat *= g[:, None]
+    if ii is not None:
+        # x inside the node's box: the bound is infinite (refine the node)
+        mat[ii] = np.where(pos_in, np.float32(np.inf), np.float32(0))
+    return mat
 
 
 def upper_bound_mg(kind: str, points: ShadingPoints, point_idx, bbox_min, bbox_max,
@@ -148,74 +335,132 @@ def upper_bound_mg(kind: str, points: ShadingPoints, point_idx, bbox_min, bbox_m
     Returns (R,3) float32 >= mg of every light of the node (per channel),
     inf where x lies inside or on the node's box (omni, oriented; 0 in a
     channel where the material is black). Error bound of a pair:
-    ``luminance(bound * node_intensity)``.
+    ``luminance(bound * node_intensity)`` (``error_bound`` computes it
+    directly from a NodeTable).
     """
     if kind not in ("omni", "oriented", "directional"):
         raise ValueError(f"upper_bound_mg: unknown light kind {kind!r}")
     bbox_min = np.asarray(bbox_min, np.float32)
     bbox_max = np.asarray(bbox_max, np.float32)
-
-    if kind == "directional":
-        # box of unit directions, x at the origin
-        lo, hi = bbox_min, bbox_max
-    else:
-        # box of vectors p - x (float32, monotone rounding: see module doc)
-        x = take(points.position, point_idx)
-        lo = bbox_min - x
-        hi = bbox_max - x
-    c = lo + hi
-    c *= 0.5
-    h = hi - lo
-    h *= 0.5
-    margin = np.abs(c)
-    margin += h
-    margin = margin.sum(axis=1)
-    margin *= BOX_MARGIN
-
-    # Material term (sec. 4.1): rho_d/pi + rho_s (n+2)/(2pi) cos_lobe_ub^n,
-    # times the receiver cosine bound cos_ub(normal), each by the box trick.
-    rlo, rhi = _rotated_box(take(points.frame_normal, point_idx), c, h, margin)
-    cos_recv = _cos_ub(rlo, rhi)
-    mat = take(points.diffuse, point_idx) * INV_PI
-    glossy = take(points.glossy, point_idx)
-    if glossy.any():
-        # glossy lobe about the mirror direction r, only for glossy points
-        if glossy.all():
-            g, rows, cg, hg, mg = slice(None), point_idx, c, h, margin
-        else:
-            g = np.flatnonzero(glossy)
-            rows = g if point_idx is None else np.take(point_idx, g)
-            cg, hg, mg = np.take(c, g, axis=0), np.take(h, g, axis=0), np.take(margin, g)
-        rlo, rhi = _rotated_box(take(points.frame_mirror, rows), cg, hg, mg)
-        cos_lobe = _cos_ub(rlo, rhi)
-        cos_lobe *= LOBE_INFLATE
-        np.minimum(cos_lobe, 1, out=cos_lobe)
-        n = take(points.exponent, rows)
-        lobe = powf(cos_lobe, n)
-        lobe *= (n + 2) * INV_2PI
-        mat[g] += take(points.specular, rows) * lobe[:, None]
-    mat *= cos_recv[:, None]
-
-    if kind == "directional":
-        # G = 1
-        mat *= BOUND_INFLATE
-        return mat
-
-    # Geometric term: d_min^2 from x to the box (per axis gap max(lo, -hi, 0))
-    gap = np.maximum(lo, -hi)
-    np.maximum(gap, 0, out=gap)
-    d2 = gap[:, 0] * gap[:, 0]
-    d2 += gap[:, 1] * gap[:, 1]
-    d2 += gap[:, 2] * gap[:, 2]
-    inside = d2 <= 0
-    g = np.divide(BOUND_INFLATE, d2, out=np.zeros_like(d2), where=~inside)
+    n_pairs = bbox_min.shape[0]
+    cone = None
     if kind == "oriented" and cone_axis is not None:
         if cone_cos is None:
             raise ValueError("upper_bound_mg: cone_axis given without cone_cos")
-        g *= emitter_cos_ub(c, h, margin, np.asarray(cone_axis, np.float32), cone_cos)
-    mat_pos = mat > 0 if inside.any() else None
-    mat *= g[:, None]
-    if mat_pos is not None:
-        # x inside the node's box: the bound is infinite (refine the node)
-        mat[inside] = np.where(mat_pos[inside], np.float32(np.inf), np.float32(0))
-    return mat
+        frame, cos_b, sin_b = _cone_frames(np.asarray(cone_axis, np.float32), cone_cos)
+    any_glossy = bool(points.glossy.any())
+    if point_idx is not None:
+        point_idx = np.asarray(point_idx)
+    out = np.empty((n_pairs, 3), np.float32)
+    for a in range(0, n_pairs, CHUNK):
+        b = min(a + CHUNK, n_pairs)
+        sel = slice(a, b) if point_idx is None else point_idx[a:b]
+        if kind == "oriented" and cone_axis is not None:
+            cone = (_frame_cols(frame[a:b]), cos_b[a:b], sin_b[a:b])
+        out[a:b] = _upper_bound_chunk(kind, points, sel, bbox_min[a:b], bbox_max[a:b], cone,
+                                      any_glossy)
+    return out
+
+
+class NodeTable:
+    """Per-node quantities of light-tree nodes (K nodes) packed for the pair
+    gathers of ``error_bound`` (one np.take of a row per pair).
+
+    base (K,9) float32: bbox_min (3), bbox_max (3), intensity * LUMINANCE / pi
+    (3). cone (K,11) float32 or None: the frame rows t, b, axis (9) of the
+    normal cone and the widened cone's cos_b, sin_b (see emitter_cos_ub).
+    """
+
+    def __init__(self, bbox_min, bbox_max, intensity, cone_axis=None, cone_cos=None):
+        bbox_min = np.asarray(bbox_min, np.float32)
+        k = bbox_min.shape[0]
+        base = np.empty((k, 9), np.float32)
+        base[:, 0:3] = bbox_min
+        base[:, 3:6] = bbox_max
+        base[:, 6:9] = np.asarray(intensity, np.float32) * (LUMINANCE * INV_PI)
+        self.base = base
+        self.cone = None
+        if cone_axis is not None:
+            frame, cos_b, sin_b = _cone_frames(np.asarray(cone_axis, np.float32), cone_cos)
+            cone = np.empty((k, 11), np.float32)
+            cone[:, 0:9] = frame.reshape(k, 9)
+            cone[:, 9] = cos_b
+            cone[:, 10] = sin_b
+            self.cone = cone
+
+
+def _error_chunk(kind, points, pt, table, nodes, any_glossy, out):
+    node = np.take(table.base, nodes, axis=0)
+    x = None if kind == "directional" else np.take(points.position, pt, axis=0)
+    lo, nhi, c2, s, m2 = _box(node[:, 0:3], node[:, 3:6], x)
+    cg = _cos_ub_cols(_frame_cols(np.take(points.frame_normal, pt, axis=0)), c2, s, m2)
+    # luminance of the material bound times the node intensity, / pi folded
+    # into the table: rho_d . I_lum + (pi lobe) rho_s . I_lum
+    il = [node[:, 6 + k] for k in range(3)]
+    d = np.take(points.diffuse, pt, axis=0)
+    mat = d[:, 0] * il[0]
+    t = d[:, 1] * il[1]
+    mat += t
+    np.multiply(d[:, 2], il[2], out=t)
+    mat += t
+    glossy = _glossy_rows(points, pt, any_glossy)
+    lobe = None
+    if glossy is not None:
+        gi, rows = glossy
+        lobe = _glossy_lobe(points, rows, gi, c2, s, m2)
+        sp = np.take(points.specular, rows, axis=0)
+        ilg = np.take(node, gi, axis=0)
+        sdot = sp[:, 0] * ilg[:, 6]
+        sdot += sp[:, 1] * ilg[:, 7]
+        sdot += sp[:, 2] * ilg[:, 8]
+        sdot *= lobe
+        sdot *= np.float32(np.pi)
+        mat[gi] += sdot
+    if kind == "directional":
+        cg *= BOUND_INFLATE
+        np.multiply(cg, mat, out=out)
+        return
+    g, inside = _geometric(lo, nhi)
+    if kind == "oriented" and table.cone is not None:
+        cone = np.take(table.cone, nodes, axis=0)
+        frame = [[cone[:, 3 * a + k] for k in range(3)] for a in range(3)]
+        g *= _emitter_cos_cols(frame, cone[:, 9], cone[:, 10], c2, s, m2)
+    ii = np.flatnonzero(inside) if inside.any() else None
+    if ii is not None:
+        # x inside the node's box: infinite where some channel of the
+        # material bound times the receiver cosine bound is positive (as
+        # luminance(upper_bound_mg * I)); glossy points have rho_s > 0.
+        pos = np.take(d, ii, axis=0).max(axis=1) > 0
+        if lobe is not None:
+            gpos = np.zeros(pt.shape[0], bool)
+            gpos[gi] = lobe > 0
+            pos |= np.take(gpos, ii)
+        pos &= np.take(cg, ii) > 0
+    with np.errstate(invalid="ignore", over="ignore"):
+        cg *= g
+        np.multiply(cg, mat, out=out)
+    if ii is not None:
+        out[ii] = np.where(pos, np.float32(np.inf), np.float32(0))
+    nan = np.isnan(out)
+    if nan.any():
+        out[nan] = np.inf
+
+
+def error_bound(kind: str, points: ShadingPoints, point_idx, table: NodeTable, node_idx) -> np.ndarray:
+    """Error bound (R,) float32 of R (point, node) pairs of one light kind:
+    ``luminance(upper_bound_mg(...) * node_intensity)`` with the node arrays
+    from ``table`` (NodeTable over the node space of node_idx), up to float32
+    rounding; inf where upper_bound_mg is infinite (or nan) in a channel.
+
+    point_idx, node_idx (R,) int."""
+    if kind not in ("omni", "oriented", "directional"):
+        raise ValueError(f"error_bound: unknown light kind {kind!r}")
+    point_idx = np.asarray(point_idx)
+    node_idx = np.asarray(node_idx)
+    n_pairs = node_idx.shape[0]
+    out = np.empty(n_pairs, np.float32)
+    any_glossy = bool(points.glossy.any())
+    for a in range(0, n_pairs, CHUNK):
+        b = min(a + CHUNK, n_pairs)
+        _error_chunk(kind, points, point_idx[a:b], table, node_idx[a:b], any_glossy, out[a:b])
+    return out
