@@ -166,37 +166,50 @@ def _gather_kind(forest, scene, points, pt, nodes, tracer, offset_scale, timer, 
     """M*G*V (E,3) float32 of the representatives of `nodes` at points `pt`;
     one shadow ray per pair with non-zero M*G, counted per point into
     stats_rays."""
-    mgv = np.zeros((pt.size, 3), np.float32)
-    kinds = forest.kind[nodes]
+    kinds = np.take(forest.kind, nodes)
+    rep = np.take(forest.rep, nodes)
+    counts = np.bincount(kinds, minlength=len(KINDS))
+    mgv = None
     for k, kind in enumerate(KINDS):
-        sel = np.flatnonzero(kinds == k)
-        if sel.size == 0:
+        if counts[k] == 0:
             continue
-        mgv[sel], traced_pt = shadowed_mg(kind, points, pt[sel], forest.rep[nodes[sel]], scene, tracer,
-                                          offset_scale, timer)
+        if counts[k] == nodes.size:
+            mgv, traced_pt = shadowed_mg(kind, points, pt, rep, scene, tracer, offset_scale, timer)
+        else:
+            if mgv is None:
+                mgv = np.zeros((pt.size, 3), np.float32)
+            sel = np.flatnonzero(kinds == k)
+            mgv[sel], traced_pt = shadowed_mg(kind, points, np.take(pt, sel), np.take(rep, sel), scene,
+                                              tracer, offset_scale, timer)
         stats_rays += np.bincount(traced_pt, minlength=n_points).astype(np.int32)
-    return mgv
+    return mgv if mgv is not None else np.zeros((pt.size, 3), np.float32)
 
 
 def _error_bounds(forest, points, pt, nodes, timer):
     """Luminance error bound (E,) float32 of each (point, node); 0 at leaves."""
-    err = np.zeros(pt.size, np.float32)
     with timer("cut_selection"):
-        inner = np.flatnonzero(~forest.leaf[nodes])
-        if inner.size == 0:
-            return err
-        kinds = forest.kind[nodes[inner]]
+        cache = getattr(forest, "_bounds_cache", None)
+        if cache is None or cache[0] is not forest.bbox_min:
+            # node arrays packed for bounds.error_bound (built once per forest);
+            # code: the kind index, len(KINDS) at leaves
+            table = _bounds.NodeTable(forest.bbox_min, forest.bbox_max, forest.intensity,
+                                      forest.cone_axis, forest.cone_cos)
+            code = np.where(forest.leaf, len(KINDS), forest.kind).astype(np.intp)
+            cache = forest._bounds_cache = (forest.bbox_min, table, code)
+        _, table, code = cache
+        codes = np.take(code, nodes)
+        counts = np.bincount(codes, minlength=len(KINDS) + 1)
+        err = None
         for k, kind in enumerate(KINDS):
-            sel = inner[kinds == k]
-            if sel.size == 0:
+            if counts[k] == 0:
                 continue
-            nd = nodes[sel]
-            ub = _bounds.upper_bound_mg(kind, points, pt[sel], forest.bbox_min[nd], forest.bbox_max[nd],
-                                        forest.cone_axis[nd], forest.cone_cos[nd])
-            with np.errstate(invalid="ignore"):
-                e = (ub * forest.intensity[nd]) @ LUM
-            err[sel] = np.where(np.isnan(e), np.inf, e)
-    return err
+            if counts[k] == nodes.size:
+                return _bounds.error_bound(kind, points, pt, table, nodes)
+            if err is None:
+                err = np.zeros(pt.size, np.float32)
+            sel = np.flatnonzero(codes == k)
+            err[sel] = _bounds.error_bound(kind, points, np.take(pt, sel), table, np.take(nodes, sel))
+        return err if err is not None else np.zeros(pt.size, np.float32)
 
 
 def refine_cuts(points, forest: LightForest, scene, tracer, error: float = 0.02,
