@@ -36,6 +36,7 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
     bl_use_preview = False
     bl_use_postprocess = True
     bl_use_shading_nodes_custom = False  # use Blender's shader nodes
+    bl_use_eevee_viewport = True  # Material Preview / viewport shading through EEVEE
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)

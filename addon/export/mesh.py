@@ -215,7 +215,7 @@ def export_meshes(depsgraph, material_table) -> MeshExport:
     cache: dict = {}  # geometry key -> LocalMesh or None
     groups: dict = {}  # geometry key -> [matrices], [slot maps]
     slot_maps: dict = {}
-    stats = {"instances": 0, "objects": 0, "skipped_non_finite": 0, "skipped_singular": 0,
+    stats = {"instances": 0, "skipped_non_finite": 0, "skipped_singular": 0,
              "types": {}}
 
     for inst in depsgraph.object_instances:
