@@ -68,7 +68,7 @@ def _tessellate(loop_start: np.ndarray, loop_total: np.ndarray, positions: np.nd
     quad = np.flatnonzero(loop_total == 4)
     if quad.size:
         lq = loop_start[quad, None] + np.arange(4, dtype=np.int32)
-        v = positions[corner_vert[lq]]  # (Q,4,3)
+        v = np.take(positions, np.take(corner_vert, lq), axis=0)  # (Q,4,3)
         d13 = v[:, 2] - v[:, 0]
         cross_a = _cross(v[:, 1] - v[:, 0], d13)
         cross_b = _cross(v[:, 3] - v[:, 0], d13)
@@ -80,9 +80,23 @@ def _tessellate(loop_start: np.ndarray, loop_total: np.ndarray, positions: np.nd
     return loops, tri_poly
 
 
-def read_mesh(mesh) -> LocalMesh | None:
-    """A Blender mesh -> LocalMesh (None without faces). No per-element
-    Python loop: attribute buffers + numpy."""
+@dataclasses.dataclass
+class RawMesh:
+    """The buffers of one Blender mesh, as read (object space)."""
+
+    positions: np.ndarray  # (V,3) float32
+    corner_vert: np.ndarray  # (L,) int32
+    corner_normals: np.ndarray  # (L,3) float32
+    loop_start: np.ndarray  # (P,) int32
+    loop_total: np.ndarray  # (P,) int32
+    face_slot: np.ndarray  # (P,) int32 material slot of each face
+    ngon_loops: np.ndarray | None  # (T,3) Blender's tessellation when there are n-gons
+    ngon_poly: np.ndarray | None  # (T,)
+
+
+def read_raw(mesh) -> RawMesh | None:
+    """The attribute buffers of a mesh (memcpy-fast foreach_get); None
+    without faces."""
     n_poly = len(mesh.polygons)
     n_vert = len(mesh.vertices)
     n_loop = len(mesh.loops)
@@ -91,56 +105,121 @@ def read_mesh(mesh) -> LocalMesh | None:
     attrs = mesh.attributes
     positions = np.empty(n_vert * 3, np.float32)
     attrs["position"].data.foreach_get("vector", positions)
-    positions = positions.reshape(-1, 3)
     corner_vert = np.empty(n_loop, np.int32)
     attrs[".corner_vert"].data.foreach_get("value", corner_vert)
-
     loop_total = np.empty(n_poly, np.int32)
     mesh.polygons.foreach_get("loop_total", loop_total)
-    if loop_total.max() <= 4 and loop_total.min() >= 3:
-        loop_start = np.empty(n_poly, np.int32)
-        mesh.polygons.foreach_get("loop_start", loop_start)
-        tri_loops, tri_poly = _tessellate(loop_start, loop_total, positions, corner_vert)
-    else:  # n-gons: Blender's own (ear-clipping) tessellation
+    loop_start = np.empty(n_poly, np.int32)
+    mesh.polygons.foreach_get("loop_start", loop_start)
+    ngon_loops = ngon_poly = None
+    if loop_total.max() > 4 or loop_total.min() < 3:
+        # n-gons: Blender's own (ear-clipping) tessellation through RNA
         n_tri = len(mesh.loop_triangles)
-        tri_loops = np.empty(n_tri * 3, np.int32)
-        mesh.loop_triangles.foreach_get("loops", tri_loops)
-        tri_loops = tri_loops.reshape(-1, 3)
-        tri_poly = np.empty(n_tri, np.int32)
-        mesh.loop_triangle_polygons.foreach_get("value", tri_poly)
-    if tri_loops.shape[0] == 0:
-        return None
-
+        ngon_loops = np.empty(n_tri * 3, np.int32)
+        mesh.loop_triangles.foreach_get("loops", ngon_loops)
+        ngon_loops = ngon_loops.reshape(-1, 3)
+        ngon_poly = np.empty(n_tri, np.int32)
+        mesh.loop_triangle_polygons.foreach_get("value", ngon_poly)
     corner_normals = np.empty(n_loop * 3, np.float32)
     mesh.corner_normals.foreach_get("vector", corner_normals)
-    corner_normals = corner_normals.reshape(-1, 3)
-
     mat_attr = attrs.get("material_index")
     if mat_attr is not None and mat_attr.domain == 'FACE':
-        face_mat = np.empty(n_poly, np.int32)
-        mat_attr.data.foreach_get("value", face_mat)
-        slot = face_mat[tri_poly]
+        face_slot = np.empty(n_poly, np.int32)
+        mat_attr.data.foreach_get("value", face_slot)
     else:
-        slot = np.zeros(tri_loops.shape[0], np.int32)
+        face_slot = np.zeros(n_poly, np.int32)
+    return RawMesh(positions.reshape(-1, 3), corner_vert, corner_normals.reshape(-1, 3),
+                   loop_start, loop_total, face_slot, ngon_loops, ngon_poly)
 
-    vertices = positions[corner_vert[tri_loops]]
-    normals = corner_normals[tri_loops]
-    # Zero-area triangles, found once per unique mesh in its own space (a
-    # non-singular transform keeps them degenerate and the others not); the
-    # threshold is the core's (Scene.drop_degenerate_triangles).
-    lo = np.array([positions[:, i].min() for i in range(3)])
-    hi = np.array([positions[:, i].max() for i in range(3)])
+
+def assemble(raws: list, matrices: np.ndarray | None = None):
+    """Triangles of several raw meshes in one batch of numpy operations.
+
+    ``matrices`` (N,4,4): mesh i is transformed by matrices[i] (positions by
+    the matrix, corner normals by its inverse transpose); None keeps object
+    space. Tessellation always uses the object-space positions (as Blender).
+    Zero-area triangles are dropped with the core's criterion
+    (Scene.drop_degenerate_triangles: relative to the batch's diagonal).
+
+    Returns vertices (T,3,3), unit normals (T,3,3), slot (T,) int32, mesh
+    index (T,) int32, number of degenerate triangles dropped.
+    """
+    n_v = np.array([r.positions.shape[0] for r in raws])
+    n_l = np.array([r.corner_vert.shape[0] for r in raws])
+    n_p = np.array([r.loop_total.shape[0] for r in raws])
+    v_off = np.concatenate([[0], np.cumsum(n_v)[:-1]]).astype(np.int32)
+    l_off = np.concatenate([[0], np.cumsum(n_l)[:-1]]).astype(np.int32)
+    p_off = np.concatenate([[0], np.cumsum(n_p)[:-1]]).astype(np.int32)
+    cat = np.concatenate
+    local_pos = cat([r.positions for r in raws]) if len(raws) > 1 else raws[0].positions
+    corner_vert = cat([r.corner_vert + o for r, o in zip(raws, v_off)])
+    corner_normals = cat([r.corner_normals for r in raws]) if len(raws) > 1 else raws[0].corner_normals
+    face_slot = cat([r.face_slot for r in raws])
+    poly_mesh = np.repeat(np.arange(len(raws), dtype=np.int32), n_p)
+
+    quad = [i for i, r in enumerate(raws) if r.ngon_loops is None]
+    parts_loops, parts_poly = [], []
+    if quad:
+        ls = cat([raws[i].loop_start + l_off[i] for i in quad])
+        lt = cat([raws[i].loop_total for i in quad])
+        poly_ids = cat([np.arange(n_p[i], dtype=np.int32) + p_off[i] for i in quad])
+        loops, tri_poly = _tessellate(ls, lt, local_pos, corner_vert)
+        parts_loops.append(loops)
+        parts_poly.append(poly_ids[tri_poly])
+    for i, r in enumerate(raws):
+        if r.ngon_loops is not None:
+            parts_loops.append(r.ngon_loops + l_off[i])
+            parts_poly.append(r.ngon_poly + p_off[i])
+    tri_loops = cat(parts_loops) if len(parts_loops) > 1 else parts_loops[0]
+    tri_poly = cat(parts_poly) if len(parts_poly) > 1 else parts_poly[0]
+
+    if matrices is None:
+        world_pos, world_cn = local_pos, corner_normals
+    else:
+        m = np.asarray(matrices, np.float32)
+        inv = _inv3(m[:, :3, :3].astype(np.float64)).astype(np.float32)
+        world_pos = np.empty_like(local_pos)
+        world_cn = np.empty_like(corner_normals)
+        for i, r in enumerate(raws):  # one matmul per mesh (per object, not per vertex)
+            a, b = v_off[i], v_off[i] + n_v[i]
+            np.matmul(r.positions, m[i, :3, :3].T, out=world_pos[a:b])
+            world_pos[a:b] += m[i, :3, 3]
+            a, b = l_off[i], l_off[i] + n_l[i]
+            np.matmul(r.corner_normals, inv[i], out=world_cn[a:b])
+
+    # np.take gathers rows ~4x faster than fancy indexing
+    vertices = np.take(world_pos, np.take(corner_vert, tri_loops), axis=0)
+    normals = np.take(world_cn, tri_loops, axis=0)
+    slot = face_slot[tri_poly]
+    mesh_index = poly_mesh[tri_poly]
+
+    lo = np.array([world_pos[:, k].min() for k in range(3)])
+    hi = np.array([world_pos[:, k].max() for k in range(3)])
     diag2 = max(float(np.sum((hi - lo) ** 2)), 1e-24)
     cross = _cross(vertices[:, 1] - vertices[:, 0], vertices[:, 2] - vertices[:, 0])
     area2 = np.einsum("ij,ij->i", cross, cross)  # (2 area)^2
     keep = area2 > (1e-12 * diag2) ** 2
     degenerate = int(keep.size - np.count_nonzero(keep))
     if degenerate:
-        vertices, normals, slot = vertices[keep], normals[keep], slot[keep]
-        if vertices.shape[0] == 0:
-            return None
-    return LocalMesh(np.ascontiguousarray(vertices), np.ascontiguousarray(normals),
-                     np.ascontiguousarray(slot, dtype=np.int32), degenerate)
+        vertices, normals = vertices[keep], normals[keep]
+        slot, mesh_index = slot[keep], mesh_index[keep]
+    vertices = np.ascontiguousarray(vertices)
+    normals = np.ascontiguousarray(normals)
+    _normalise_normals(vertices, normals)
+    return vertices, normals, slot.astype(np.int32), mesh_index, degenerate
+
+
+def read_mesh(mesh) -> LocalMesh | None:
+    """A Blender mesh -> LocalMesh in object space (None without faces)."""
+    raw = read_raw(mesh)
+    return local_mesh(raw) if raw is not None else None
+
+
+def local_mesh(raw: RawMesh) -> LocalMesh | None:
+    vertices, normals, slot, _, degenerate = assemble([raw])
+    if vertices.shape[0] == 0:
+        return None
+    return LocalMesh(vertices, normals, slot, degenerate)
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -247,7 +326,7 @@ def export_meshes(depsgraph, material_table) -> MeshExport:
             data = ob.data
             key = ("mesh", data.as_pointer())
             if key not in cache:
-                cache[key] = read_mesh(data)
+                cache[key] = read_raw(data)
         else:
             key = ("to_mesh", ob.as_pointer(), ob.data.as_pointer() if ob.data else 0)
             if key not in cache:
@@ -256,11 +335,10 @@ def export_meshes(depsgraph, material_table) -> MeshExport:
                 except RuntimeError:
                     mesh = None
                 try:
-                    cache[key] = read_mesh(mesh) if mesh is not None else None
+                    cache[key] = read_raw(mesh) if mesh is not None else None
                 finally:
                     ob.to_mesh_clear()
-        local = cache[key]
-        if local is None:
+        if cache[key] is None:
             continue
 
         map_key = (ob.as_pointer(), key)
@@ -274,26 +352,62 @@ def export_meshes(depsgraph, material_table) -> MeshExport:
         group[1].append(slot_map)
         stats["instances"] += 1
 
-    total = sum(cache[key].n_triangles * len(g[0]) for key, g in groups.items())
-    tri_vertices = np.empty((total, 3, 3), np.float32)
-    tri_normals = np.empty((total, 3, 3), np.float32)
-    tri_material = np.empty(total, np.int32)
-    offset = 0
-    for key, (matrices, maps) in groups.items():
-        local = cache[key]
-        t = local.n_triangles
-        k = len(matrices)
-        _transform_group(local, np.stack(matrices), tri_vertices[offset:offset + k * t],
-                         tri_normals[offset:offset + k * t])
+    # Meshes drawn once: one batch, transformed per vertex before
+    # tessellation. Meshes drawn several times: triangulated once in object
+    # space, then each instance transformed (grouped numpy).
+    single = [key for key, g in groups.items() if len(g[0]) == 1]
+    multi = [key for key, g in groups.items() if len(g[0]) > 1]
+    parts_v, parts_n, parts_m = [], [], []
+    degenerate = 0
+    if single:
+        raws = [cache[key] for key in single]
+        mats = np.stack([groups[key][0][0] for key in single])
+        v, n, slot, mesh_index, dropped = assemble(raws, mats)
+        maps = [groups[key][1][0] for key in single]
+        n_slots = np.array([m.shape[0] for m in maps])
+        map_off = np.concatenate([[0], np.cumsum(n_slots)[:-1]])
+        flat_maps = np.concatenate(maps)
         # Blender clamps out-of-range material indices to the last slot.
-        out_m = tri_material[offset:offset + k * t].reshape(k, t)
-        if all(m is maps[0] for m in maps):
-            out_m[:] = maps[0][np.clip(local.slot, 0, maps[0].shape[0] - 1)]
-        else:
-            for i, slot_map in enumerate(maps):
-                out_m[i] = slot_map[np.clip(local.slot, 0, slot_map.shape[0] - 1)]
-        offset += k * t
-    stats["triangles"] = total
-    stats["degenerate"] = sum(cache[key].degenerate * len(g[0]) for key, g in groups.items())
+        slot = np.clip(slot, 0, n_slots[mesh_index] - 1)
+        parts_v.append(v)
+        parts_n.append(n)
+        parts_m.append(flat_maps[map_off[mesh_index] + slot].astype(np.int32))
+        degenerate += dropped
+    locals_ = {key: local_mesh(cache[key]) for key in multi}
+    multi = [key for key in multi if locals_[key] is not None]
+    total_multi = sum(locals_[key].n_triangles * len(groups[key][0]) for key in multi)
+    if multi:
+        mv = np.empty((total_multi, 3, 3), np.float32)
+        mn = np.empty((total_multi, 3, 3), np.float32)
+        mm = np.empty(total_multi, np.int32)
+        offset = 0
+        for key in multi:
+            matrices, maps = groups[key]
+            local = locals_[key]
+            t = local.n_triangles
+            k = len(matrices)
+            _transform_group(local, np.stack(matrices), mv[offset:offset + k * t],
+                             mn[offset:offset + k * t])
+            out_m = mm[offset:offset + k * t].reshape(k, t)
+            if all(m is maps[0] for m in maps):
+                out_m[:] = maps[0][np.clip(local.slot, 0, maps[0].shape[0] - 1)]
+            else:
+                for i, slot_map in enumerate(maps):
+                    out_m[i] = slot_map[np.clip(local.slot, 0, slot_map.shape[0] - 1)]
+            offset += k * t
+            degenerate += local.degenerate * k
+        parts_v.append(mv)
+        parts_n.append(mn)
+        parts_m.append(mm)
+    if parts_v:
+        tri_vertices = np.concatenate(parts_v) if len(parts_v) > 1 else parts_v[0]
+        tri_normals = np.concatenate(parts_n) if len(parts_n) > 1 else parts_n[0]
+        tri_material = np.concatenate(parts_m) if len(parts_m) > 1 else parts_m[0]
+    else:
+        tri_vertices = np.zeros((0, 3, 3), np.float32)
+        tri_normals = np.zeros((0, 3, 3), np.float32)
+        tri_material = np.zeros(0, np.int32)
+    stats["triangles"] = int(tri_vertices.shape[0])
+    stats["degenerate"] = degenerate
     stats["unique_meshes"] = sum(1 for v in cache.values() if v is not None)
     return MeshExport(tri_vertices, tri_normals, tri_material, warnings, stats)
