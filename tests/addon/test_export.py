@@ -243,3 +243,34 @@ def test_ngons_use_blender_tessellation(addon):
     x, y = verts[:, 0], verts[:, 1]
     shoelace = 0.5 * abs(np.dot(x, np.roll(y, 1)) - np.dot(y, np.roll(x, 1)))
     assert area == pytest.approx(shoelace, rel=1e-5)
+
+
+def test_batch_of_unique_meshes_keeps_materials(empty_scene):
+    """Several meshes drawn once (one export batch): quads, an n-gon, object-
+    and data-linked materials; per-material triangle counts as Blender's."""
+    scene = empty_scene
+    red, green, blue, grey = (diffuse_material(n, c) for n, c in (
+        ("Red", (0.8, 0, 0)), ("Green", (0, 0.8, 0)), ("Blue", (0, 0, 0.8)), ("Grey", (0.5,) * 3)))
+    a = grid_mesh("A", 3, 2, size=1.0)
+    a.materials.append(red)
+    a.materials.append(green)
+    a.polygons.foreach_set("material_index", [0, 1, 1, 0, 1, 1])
+    a.update()
+    link(bpy.data.objects.new("A", a), scene).location = (-3, 0, 0)
+    star = bpy.data.meshes.new("Star")
+    ang = np.arange(10) * 2 * math.pi / 10
+    rad = np.where(np.arange(10) % 2 == 0, 1.0, 0.4)
+    star.from_pydata(np.stack([rad * np.cos(ang), rad * np.sin(ang), np.zeros(10)], 1).tolist(), [],
+                     [list(range(10))])
+    star.materials.append(blue)
+    link(bpy.data.objects.new("Star", star), scene).location = (3, 0, 0)
+    c = link(bpy.data.objects.new("C", grid_mesh("C", 2, 2, quads=False)), scene)
+    c.data.materials.append(blue)
+    c.material_slots[0].link = 'OBJECT'
+    c.material_slots[0].material = grey  # object-linked overrides the mesh's
+    add_camera(scene)
+    add_point_light(scene)
+    lc, record = check_against_blender(scene)
+    assert record["export_stats"]["unique_meshes"] == 3
+    names = [lc.mat_names[i] for i in lc.tri_material]
+    assert {n: names.count(n) for n in set(names)} == {"Red": 4, "Green": 8, "Blue": 8, "Grey": 8}
