@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.deps-stamp
 OUT := out
 
-.PHONY: venv test render bench clean
+.PHONY: venv test render render-core bench extension clean
 
 venv: $(STAMP)
 
@@ -20,11 +20,21 @@ $(STAMP): requirements.txt pyproject.toml
 test: $(STAMP)
 	$(PY) -m pytest -q
 
+# The conference room through Blender (bpy module) with the Lightcuts engine:
+# out/conference_0001.exr (multilayer, all passes) and out/conference_0001.png.
 render: $(STAMP)
+	$(VENV)/bin/lightcuts-render blend_scenes/conference.blend -o $(OUT)
+
+# The same room through the core alone (no Blender): out/conference.exr/.png.
+render-core: $(STAMP)
 	$(PY) -m lightcuts_core.demo $(OUT)
 
 bench: $(STAMP)
 	$(PY) -m lightcuts_core.bench
+
+# Installable extension zips, one per platform, into dist/.
+extension: $(STAMP)
+	$(PY) tools/build_extension.py
 
 clean:
 	rm -rf $(OUT) build dist
