@@ -56,7 +56,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .shading import INV_2PI, INV_PI, LUMINANCE, ShadingPoints, orthonormal_basis, powf
+from .shading import INV_2PI, INV_PI, LUMINANCE, ShadingPoints, orthonormal_basis, powf, scale_rows
 
 # float32 safety factors (see the module docstring)
 BOX_MARGIN = np.float32(4e-6)      # absolute, times the box's L1 extent |c| + h
@@ -301,8 +301,8 @@ def _upper_bound_chunk(kind, points, sel, bbox_min, bbox_max, cone, any_glossy):
     if glossy is not None:
         gi, rows = glossy
         lobe = _glossy_lobe(points, rows, gi, c2, s, m2)
-        mat[gi] += np.take(points.specular, rows, axis=0) * lobe[:, None]
-    mat *= cos_recv[:, None]
+        mat[gi] += scale_rows(np.take(points.specular, rows, axis=0), lobe)
+    scale_rows(mat, cos_recv)
     if kind == "directional":
         # G = 1
         mat *= BOUND_INFLATE
@@ -314,7 +314,7 @@ def _upper_bound_chunk(kind, points, sel, bbox_min, bbox_max, cone, any_glossy):
     if ii is not None:
         pos_in = np.take(mat, ii, axis=0) > 0
     with np.errstate(invalid="ignore", over="ignore"):
-        mat *= g[:, None]
+        scale_rows(mat, g)
     if ii is not None:
         # x inside the node's box: the bound is infinite (refine the node)
         mat[ii] = np.where(pos_in, np.float32(np.inf), np.float32(0))

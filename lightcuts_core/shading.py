@@ -57,6 +57,15 @@ def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
+def scale_rows(a: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """a (R,3) *= s (R,) in place, column by column (``a *= s[:, None]``
+    makes numpy loop over rows of 3: ~2x slower). Returns a."""
+    for k in range(a.shape[1]):
+        col = a[:, k]
+        np.multiply(col, s, out=col)
+    return a
+
+
 def orthonormal_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Two unit vectors (t, b) completing the unit vectors n (R,3) to a
     right-handed orthonormal frame (t, b, n); each (R,3) float32.
@@ -236,10 +245,9 @@ def material_term(points: ShadingPoints, point_idx, wi: np.ndarray) -> np.ndarra
         n = take(points.exponent, rows)
         lobe = powf(cos_r, n)
         lobe *= (n + 2) * INV_2PI
-        spec = take(points.specular, rows) * lobe[:, None]
-        m[g] += spec
-    m *= cos_i[:, None]
-    return m
+        spec = points.specular.copy() if rows is None else np.take(points.specular, rows, axis=0)
+        m[g] += scale_rows(spec, lobe)
+    return scale_rows(m, cos_i)
 
 
 def smoothstep01(t: np.ndarray) -> np.ndarray:
@@ -296,12 +304,15 @@ def eval_mg(kind: str, points: ShadingPoints, point_idx, lights, light_idx):
     dist = np.sqrt(d2)
     # G = .../d^2; a light exactly at x gets G = 0 (its direction is undefined)
     inv_d = np.divide(1, dist, out=np.zeros_like(dist), where=dist > 0)
-    wi *= inv_d[:, None]
+    scale_rows(wi, inv_d)
     g = inv_d * inv_d
     if kind == "omni":
-        cos_half = take(_light_array(lights, "omni_spot_cos_half"), light_idx)
-        spot_rows = cos_half >= -1
-        if spot_rows.any():
+        all_cos_half = _light_array(lights, "omni_spot_cos_half")
+        # (no spot light at all: skip the per-pair gather)
+        any_spot = all_cos_half.shape[0] > light_idx.shape[0] or bool((all_cos_half >= -1).any())
+        cos_half = take(all_cos_half, light_idx) if any_spot else None
+        spot_rows = cos_half >= -1 if any_spot else None
+        if any_spot and spot_rows.any():
             s = np.flatnonzero(spot_rows)
             ls = np.take(light_idx, s)
             axis = take(_light_array(lights, "omni_spot_axis"), ls)
@@ -316,5 +327,4 @@ def eval_mg(kind: str, points: ShadingPoints, point_idx, lights, light_idx):
         np.maximum(cos_l, 0, out=cos_l)
         g *= cos_l
     mg = material_term(points, point_idx, wi)
-    mg *= g[:, None]
-    return mg, wi, dist
+    return scale_rows(mg, g), wi, dist
