@@ -12,6 +12,7 @@ from typing import Callable
 import numpy as np
 
 from .camera import filter_weights, generate_rays, sample_offsets
+from .blockcuts import refine_block_cuts
 from .lightcuts import LUM, LightForest, refine_cuts
 from .raytrace import Tracer, default_threads
 from .reference import reference_shade
@@ -39,6 +40,11 @@ class RenderSettings:
     threads: int | None = None
     seed: int = 0
     reference: bool = False
+    # Coherent block cuts (De Bodt & Dutre 2008, sec. 3.2): one cut per
+    # block_size x block_size pixels, split in 4 when no longer coherent.
+    block_cuts: bool = True
+    block_size: int = 8
+    block_split_cut: int = 128
 
     def validate(self) -> "RenderSettings":
         if not (self.error >= 0 and math.isfinite(self.error)):
@@ -49,18 +55,24 @@ class RenderSettings:
             raise ValueError(f"spp must be >= 1, got {self.spp}")
         if self.tile_size < 1:
             raise ValueError(f"tile_size must be >= 1, got {self.tile_size}")
+        if self.block_size < 1 or self.block_size & (self.block_size - 1):
+            raise ValueError(f"block_size must be a power of two >= 1, got {self.block_size}")
+        if self.block_split_cut < 1:
+            raise ValueError(f"block_split_cut must be >= 1, got {self.block_split_cut}")
         filter_weights(np.zeros((1, 2)), self.filter, self.filter_width)  # checks the name
         return self
 
 
 @dataclasses.dataclass
 class Tile:
-    """Pixel bounds [x0, x1) x [y0, y1), row 0 at the top."""
+    """Pixel bounds [x0, x1) x [y0, y1), row 0 at the top; `result` is the
+    RenderResult being filled (the tile's pixels are final)."""
 
     x0: int
     y0: int
     x1: int
     y1: int
+    result: "RenderResult | None" = None
 
 
 @dataclasses.dataclass
@@ -74,6 +86,7 @@ class RenderResult:
     error_bound: np.ndarray
     stats: dict
     cancelled: bool = False
+    block_size: np.ndarray | None = None
 
     def summary(self) -> str:
         s = self.stats
@@ -182,7 +195,10 @@ class Renderer:
         cut_size = np.zeros((h, w), np.float32)
         shadow_rays = np.zeros((h, w), np.float32)
         error_bound = np.zeros((h, w), np.float32)
-        result = RenderResult(radiance, alpha, cut_size, shadow_rays, error_bound, {})
+        block_size = np.zeros((h, w), np.float32)
+        s_block = np.zeros(n_samples)
+        result = RenderResult(radiance, alpha, cut_size, shadow_rays, error_bound, {}, block_size=block_size)
+        sample_xy = np.stack([np.repeat(xs, spp)[hit], np.repeat(ys, spp)[hit]], axis=1)
 
         # Tiles: runs of equal tile id; the shading points of a tile are the
         # hits among its samples (hit is sorted, samples are in tile order).
@@ -197,6 +213,11 @@ class Renderer:
             sub = points.take(idx)
             if settings.reference:
                 return i, reference_shade(sub, scene, self.tracer, self.offset_scale)
+            if settings.block_cuts:
+                return i, refine_block_cuts(sub, sample_xy[idx], self.forest, scene, self.tracer,
+                                            settings.error, settings.max_cut, self.offset_scale,
+                                            block_size=settings.block_size,
+                                            split_cut=settings.block_split_cut)
             return i, refine_cuts(sub, self.forest, scene, self.tracer, settings.error,
                                   settings.max_cut, self.offset_scale)
 
@@ -209,6 +230,8 @@ class Renderer:
             lum = res.radiance @ LUM.astype(np.float64)
             with np.errstate(divide="ignore", invalid="ignore"):
                 s_err[sample] = np.where(res.error_bound > 0, res.error_bound / lum, 0.0)
+            blocks = res.timings.pop("block_size", None)
+            s_block[sample] = 1.0 if blocks is None else blocks
             merge_timings(timings, res.timings)
             # Resolve the tile's pixels: filter-weighted mean of their samples.
             s0, s1 = sample_start[i], sample_end[i]
@@ -225,7 +248,8 @@ class Renderer:
             cut_size[yy, xx] = s_cut[s0:s1].reshape(-1, spp).mean(1)
             shadow_rays[yy, xx] = s_rays[s0:s1].reshape(-1, spp).mean(1)
             error_bound[yy, xx] = s_err[s0:s1].reshape(-1, spp).max(1)
-            return Tile(int(xx.min()), int(yy.min()), int(xx.max()) + 1, int(yy.max()) + 1)
+            block_size[yy, xx] = s_block[s0:s1].reshape(-1, spp).max(1)
+            return Tile(int(xx.min()), int(yy.min()), int(xx.max()) + 1, int(yy.max()) + 1, result)
 
         cancelled = False
         n_tiles = len(tiles)
@@ -264,6 +288,8 @@ class Renderer:
             "shadow_rays": int(s_rays.sum()),
             "shadow_rays_per_pixel": float(s_rays.sum() / max(n_pixels, 1)),
             "reference": settings.reference, "error": settings.error, "max_cut": settings.max_cut,
+            "block_cuts": bool(settings.block_cuts and not settings.reference),
+            "block_size_mean": float(s_block[hit_mask].mean()) if hit_mask.any() else 0.0,
             "tiles_done": done, "tiles": n_tiles,
         }
         for phase in PHASES:

@@ -40,6 +40,11 @@ def scene_and_reference(request):
     renderer.close()
 
 
+# Plain Lightcuts (a cut per shading point) and the seed's coherent block
+# cuts (a cut per 8x8 block, split when incoherent) must both meet the targets.
+MODES = {"plain": dict(block_cuts=False), "block": dict(block_cuts=True)}
+
+
 def _relative_errors(result, reference):
     lum = result.radiance @ LUM
     ref = reference.radiance @ LUM
@@ -47,9 +52,10 @@ def _relative_errors(result, reference):
     return np.abs(lum - ref)[lit] / ref[lit], lit
 
 
-def test_error_targets(scene_and_reference):
+@pytest.mark.parametrize("mode", sorted(MODES))
+def test_error_targets(scene_and_reference, mode):
     name, renderer, reference, max_cut = scene_and_reference
-    result = renderer.render(RenderSettings(error=0.005, max_cut=max_cut))
+    result = renderer.render(RenderSettings(error=0.005, max_cut=max_cut, **MODES[mode]))
     rel, lit = _relative_errors(result, reference)
     assert lit.mean() > 0.5, f"{name}: too few lit pixels to measure"
     assert np.percentile(rel, 99) <= 0.02, f"{name}: p99 {np.percentile(rel, 99):.4f}"
@@ -58,11 +64,12 @@ def test_error_targets(scene_and_reference):
     assert result.stats["cut_mean"] < 0.5 * renderer.scene.n_lights
 
 
-def test_pixel_error_within_its_cut_bound(scene_and_reference):
+@pytest.mark.parametrize("mode", sorted(MODES))
+def test_pixel_error_within_its_cut_bound(scene_and_reference, mode):
     """|L - L_exact| <= sum of the cut's node error bounds, pixel by pixel
     (each node's true error is at most its bound), at the default 2%."""
     name, renderer, reference, max_cut = scene_and_reference
-    result = renderer.render(RenderSettings(max_cut=max_cut))
+    result = renderer.render(RenderSettings(max_cut=max_cut, **MODES[mode]))
     lum = result.radiance @ LUM
     ref = reference.radiance @ LUM
     # error_bound is relative to the estimate (inf where the estimate is 0
@@ -75,15 +82,16 @@ def test_pixel_error_within_its_cut_bound(scene_and_reference):
     assert rel.mean() <= 0.01, f"{name}: mean {rel.mean():.4f} at the default error"
 
 
+@pytest.mark.parametrize("mode", sorted(MODES))
 @pytest.mark.parametrize("build", [
     lambda: testscenes.tiny_scene(32, 24),
     lambda: testscenes.room_with_point_lights(300, 40, 30),
     lambda: testscenes.room_with_mixed_lights(n_omni=60, n_oriented=60, n_sun=8, n_sky=64, width=40, height=30),
 ])
-def test_error_zero_equals_reference(build):
+def test_error_zero_equals_reference(build, mode):
     scene = build()
     renderer = Renderer(scene)
-    exact = renderer.render(RenderSettings(error=0.0, max_cut=10 ** 7))
+    exact = renderer.render(RenderSettings(error=0.0, max_cut=10 ** 7, **MODES[mode]))
     reference = renderer.render(RenderSettings(reference=True))
     scale = reference.radiance.max()
     assert scale > 0
@@ -96,7 +104,7 @@ def test_error_zero_equals_reference(build):
 def test_cut_statistics_are_consistent():
     scene = testscenes.room_with_point_lights(2000, 48, 36)
     renderer = Renderer(scene)
-    result = renderer.render(RenderSettings(max_cut=50))
+    result = renderer.render(RenderSettings(max_cut=50, block_cuts=False))
     hit = result.alpha > 0
     assert result.cut_size[hit].max() <= 50
     assert result.cut_size[hit].min() >= 1
@@ -145,3 +153,24 @@ def test_antialiasing_samples_average_to_the_pixel():
     ratio = aa.radiance.mean() / centre.radiance.mean()
     assert 0.95 < ratio < 1.05
     assert np.abs(aa.radiance - centre.radiance).max() > 0
+
+
+def test_block_cuts_share_cuts_and_split_where_incoherent():
+    """Blocks keep one cut where coherent (most pixels of a lit room use an
+    8x8 block's cut) and split down to single pixels at shadow boundaries."""
+    scene = testscenes.room_with_point_lights(1000, 128, 96)
+    renderer = Renderer(scene)
+    result = renderer.render(RenderSettings(block_size=8))
+    hit = result.alpha > 0
+    sizes = result.block_size[hit]
+    assert set(np.unique(sizes)) <= {1.0, 2.0, 4.0, 8.0}
+    assert (sizes == 8).mean() > 0.3
+    assert (sizes < 8).any()
+    # All pixels of an 8x8 block that kept its cut have the same cut size.
+    ys, xs = np.nonzero(hit & (result.block_size == 8))
+    key = (ys // 8) * 1000 + xs // 8
+    for k in np.unique(key)[:50]:
+        sel = key == k
+        assert np.unique(result.cut_size[ys[sel], xs[sel]]).size == 1
+    plain = renderer.render(RenderSettings(block_cuts=False))
+    assert np.all(plain.block_size[hit] == 1)

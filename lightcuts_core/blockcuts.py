@@ -1,0 +1,406 @@
+"""Coherent block cuts (De Bodt & Dutre 2008, sec. 3.2).
+
+The image is split into blocks (16x16 pixels by default). One cut serves
+every shading point of a block: a node's error bound is computed once for the
+whole block (``group_upper_bound_mg``: a bound over the block's box of
+positions and cones of normals and mirror directions) and the block's cut is
+refined until every node's bound is at most ``error`` times the *smallest*
+estimate among the block's points, so Walter's criterion holds at every point.
+Every point still evaluates every node of its cut with its own shading and
+shadow ray, so the error guarantee of Lightcuts is kept (unlike Walter's
+reconstruction cuts). A block that is no longer coherent -- its cut reached
+``split_cut`` nodes while still refining -- is split into its 4 quadrants,
+which inherit its cut (with their own, tighter bounds), down to single
+pixels.
+
+Points are processed in Morton (Z) order of their pixel coordinates, so every
+quadtree block is a contiguous run of points; per-point estimates M*G*V of a
+block's cut node live in a pool, block-contiguous, and a quadrant's slice is
+a sub-slice of its parent's.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .bounds import BOUND_INFLATE, BOX_MARGIN, emitter_cos_ub
+from .lightcuts import KINDS, LUM, CutResult, LightForest, _gather_kind, _limit_to_budget
+from .shadow import shadow_offset
+from .timing import PhaseTimer
+
+INV_PI = np.float32(1 / np.pi)
+INV_2PI = np.float32(0.5 / np.pi)
+CONE_DEFLATE = np.float32(1e-5)  # float32 slack on cones measured from the points
+LOBE_INFLATE = np.float32(1 + 1e-6)
+
+
+def _morton2(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Interleave the bits of x, y (< 2^16) into (n,) int64 Morton codes."""
+    def spread(v):
+        v = v.astype(np.int64) & 0xFFFF
+        v = (v | (v << 8)) & 0x00FF00FF
+        v = (v | (v << 4)) & 0x0F0F0F0F
+        v = (v | (v << 2)) & 0x33333333
+        v = (v | (v << 1)) & 0x55555555
+        return v
+    return spread(x) | (spread(y) << 1)
+
+
+def _cone_of(vectors: np.ndarray, starts: np.ndarray):
+    """Bounding cones (axis (G,3), cos (G,)) of unit vectors (P,3) grouped in
+    runs starting at `starts` (sorted): axis = normalised mean, cos = the
+    smallest dot product with it (-1: whole sphere when the mean vanishes)."""
+    total = np.add.reduceat(vectors.astype(np.float64), starts, axis=0)
+    length = np.linalg.norm(total, axis=1, keepdims=True)
+    ok = length[:, 0] > 1e-6
+    axis = np.where(ok[:, None], total / np.maximum(length, 1e-30), np.array([0.0, 0.0, 1.0]))
+    run_len = np.diff(np.r_[starts, vectors.shape[0]])
+    per_point_axis = np.repeat(axis, run_len, axis=0)
+    dots = np.einsum("ij,ij->i", vectors.astype(np.float64), per_point_axis)
+    cos = np.minimum.reduceat(dots, starts) - CONE_DEFLATE
+    cos = np.where(ok, cos, -2.0)
+    return axis.astype(np.float32), np.clip(cos, -2.0, 1.0).astype(np.float32)
+
+
+class _Groups:
+    """Blocks of shading points (G grows as blocks split). Per group g:
+    start/end (point range in Morton order), level (block side 2^level),
+    code (Morton prefix), the block's position box, normal cone, mirror cone,
+    max diffuse/specular albedo, and the glossy exponent range."""
+
+    def __init__(self, points, morton):
+        self.points = points
+        self.morton = morton
+        self.start = np.zeros(0, np.int64)
+        self.end = np.zeros(0, np.int64)
+        self.level = np.zeros(0, np.int32)
+        self.code = np.zeros(0, np.int64)
+        self.active = np.zeros(0, bool)
+        self.geom = {}
+
+    def add(self, start, end, level, code):
+        """Append groups; returns their ids."""
+        first = self.start.size
+        self.start = np.r_[self.start, start]
+        self.end = np.r_[self.end, end]
+        self.level = np.r_[self.level, level].astype(np.int32)
+        self.code = np.r_[self.code, code]
+        self.active = np.r_[self.active, np.ones(len(start), bool)]
+        self._geometry(np.asarray(start), np.asarray(end))
+        return np.arange(first, self.start.size)
+
+    def _geometry(self, start, end):
+        p = self.points
+        # The new groups' points, gathered in order (ranges may not cover all).
+        rep, within = _expand(start, end - start)
+        idx = start[rep] + within
+        run = np.r_[0, np.cumsum(end - start)[:-1]]
+        pos = p.position[idx]
+        g = {
+            "pmin": np.minimum.reduceat(pos, run, axis=0),
+            "pmax": np.maximum.reduceat(pos, run, axis=0),
+            "diffuse": np.maximum.reduceat(p.diffuse[idx], run, axis=0),
+            "specular": np.maximum.reduceat(p.specular[idx], run, axis=0),
+        }
+        g["ncone_axis"], g["ncone_cos"] = _cone_of(p.normal[idx], run)
+        g["mcone_axis"], g["mcone_cos"] = _cone_of(p.mirror[idx], run)
+        glossy = p.specular[idx].max(axis=1) > 0
+        expo = p.exponent[idx]
+        g["n_min"] = np.minimum.reduceat(np.where(glossy, expo, np.inf), run).astype(np.float32)
+        g["n_max"] = np.maximum.reduceat(np.where(glossy, expo, 0), run).astype(np.float32)
+        g["n_min"] = np.where(np.isinf(g["n_min"]), 0, g["n_min"]).astype(np.float32)
+        for key, value in g.items():
+            self.geom[key] = np.concatenate([self.geom[key], value]) if key in self.geom else value
+
+
+def group_upper_bound_mg(kind, geom, g, bbox_min, bbox_max, cone_axis=None, cone_cos=None):
+    """Upper bound (R,3) of M*G over every light of a node and every point of
+    a block, for R (block g (R,), node box) pairs.
+
+    The vectors from the block's points x to the node's lights p lie in the
+    box V = [Lmin - Pmax, Lmax - Pmin] (float32 rounding is monotone, so
+    eval_mg's p - x lies in it). Cosines against a cone of directions (the
+    block's normals, mirror directions, or the node's emitter normals) are
+    bounded with the box trick about the cone axis widened by the cone's
+    half-angle, as for oriented lights (Walter et al. 2005, sec. 4.1)."""
+    if kind == "directional":
+        lo, hi = bbox_min, bbox_max  # unit directions towards the lights
+    else:
+        lo = bbox_min - geom["pmax"][g]
+        hi = bbox_max - geom["pmin"][g]
+    c = (lo + hi) * np.float32(0.5)
+    h = (hi - lo) * np.float32(0.5)
+    margin = (np.abs(c) + h).sum(axis=1) * BOX_MARGIN
+    # Receiver cosine max(0, dot(n, wi)) for n in the block's normal cone.
+    cos_recv = emitter_cos_ub(-c, h, margin, geom["ncone_axis"][g], geom["ncone_cos"][g])
+    mat = geom["diffuse"][g] * INV_PI
+    spec = geom["specular"][g]
+    glossy = np.flatnonzero(spec.max(axis=1) > 0)
+    if glossy.size:
+        gg = g[glossy]
+        cos_lobe = emitter_cos_ub(-c[glossy], h[glossy], margin[glossy], geom["mcone_axis"][gg],
+                                  geom["mcone_cos"][gg])
+        cos_lobe = np.minimum(cos_lobe * LOBE_INFLATE, 1)
+        # (n+2)/(2pi) c^n <= (n_max+2)/(2pi) c^n_min for c <= 1, n in [n_min, n_max]
+        lobe = (geom["n_max"][gg] + 2) * INV_2PI * np.power(cos_lobe, geom["n_min"][gg])
+        mat[glossy] += spec[glossy] * lobe[:, None]
+    mat *= cos_recv[:, None]
+    if kind == "directional":
+        return mat * BOUND_INFLATE
+    gap = np.maximum(np.maximum(lo, -hi), 0)
+    d2 = (gap * gap).sum(axis=1)
+    inside = d2 <= 0
+    geo = np.divide(BOUND_INFLATE, d2, out=np.zeros_like(d2), where=~inside)
+    if kind == "oriented":
+        geo *= emitter_cos_ub(c, h, margin, cone_axis, cone_cos)
+    out = mat * geo[:, None]
+    if inside.any():
+        out[inside] = np.where(mat[inside] > 0, np.float32(np.inf), np.float32(0))
+    return out
+
+
+def _group_errors(forest: LightForest, groups: _Groups, g, nodes, timer):
+    """Luminance error bound (E,) of each (block, node); 0 at leaves."""
+    err = np.zeros(g.size, np.float32)
+    with timer("cut_selection"):
+        inner = np.flatnonzero(~forest.leaf[nodes])
+        kinds = forest.kind[nodes[inner]]
+        for k, kind in enumerate(KINDS):
+            sel = inner[kinds == k]
+            if sel.size == 0:
+                continue
+            nd = nodes[sel]
+            ub = group_upper_bound_mg(kind, groups.geom, g[sel], forest.bbox_min[nd], forest.bbox_max[nd],
+                                      forest.cone_axis[nd], forest.cone_cos[nd])
+            with np.errstate(invalid="ignore"):
+                e = (ub * forest.intensity[nd]) @ LUM
+            err[sel] = np.where(np.isnan(e), np.inf, e)
+    return err
+
+
+class _Pool:
+    """Growable (n,3) float32 store of per-point M*G*V, block-contiguous."""
+
+    def __init__(self, capacity):
+        self.data = np.zeros((max(capacity, 16), 3), np.float32)
+        self.size = 0
+
+    def append(self, values):
+        n = values.shape[0]
+        if self.size + n > self.data.shape[0]:
+            grown = np.zeros((max(2 * self.data.shape[0], self.size + n), 3), np.float32)
+            grown[: self.size] = self.data[: self.size]
+            self.data = grown
+        self.data[self.size: self.size + n] = values
+        self.size += n
+        return self.size - n
+
+
+def _expand(start, count):
+    """For runs (start (E,), count (E,)): flat (rep (N,), within (N,)) with
+    rep the run of each element and within its position in the run."""
+    rep = np.repeat(np.arange(start.size), count)
+    first = np.r_[0, np.cumsum(count)[:-1]]
+    within = np.arange(rep.size) - np.repeat(first, count)
+    return rep, within
+
+
+def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, error: float = 0.02,
+                      max_cut: int = 1000, offset_scale: float | None = None, block_size: int = 16,
+                      split_cut: int | None = None, coherence: float = 0.5,
+                      min_cut_to_judge: int = 16) -> CutResult:
+    """Lightcuts with coherent block cuts for P shading points with pixel
+    coordinates pixel_xy (P,2) int. A block still refining is split in 4 when
+    its cut reaches split_cut nodes (default 128), or, once its cut has
+    min_cut_to_judge nodes, when its darkest point's estimate is below
+    `coherence` times the block's mean. Returns per-point results in the input order; timings include
+    'block_size' (P,) in CutResult.timings['block_size'] (the side of the
+    block whose cut each point used)."""
+    timings: dict = {}
+    timer = PhaseTimer(timings)
+    n_points = points.position.shape[0]
+    if offset_scale is None:
+        offset_scale = shadow_offset(scene)
+    offset_scale = np.float32(offset_scale)
+    max_cut = max(int(max_cut), len(forest.roots))
+    if split_cut is None:
+        split_cut = 128
+    if n_points == 0:
+        z = np.zeros(0)
+        res = CutResult(np.zeros((0, 3)), z.astype(np.int32), z.astype(np.int32), z, timings)
+        timings["block_size"] = z
+        return res
+
+    with timer("cut_selection"):
+        top = max(0, int(np.ceil(np.log2(max(block_size, 1)))))
+        xy = np.asarray(pixel_xy, np.int64)
+        morton = _morton2(xy[:, 0], xy[:, 1])
+        order = np.argsort(morton, kind="stable")
+        morton = morton[order]
+        pts = points.take(order)
+        groups = _Groups(pts, morton)
+        code = morton >> (2 * top)
+        run_start = np.flatnonzero(np.r_[True, code[1:] != code[:-1]])
+        run_end = np.r_[run_start[1:], n_points]
+        gids = groups.add(run_start, run_end, np.full(run_start.size, top), code[run_start])
+        point_group = np.repeat(gids, run_end - run_start)
+        stats_rays = np.zeros(n_points, np.int32)
+        pool = _Pool(n_points * 64)
+
+        # Step 1: every block's cut starts with the root of every tree.
+        n_roots = len(forest.roots)
+        e_g = np.repeat(gids, n_roots)
+        e_node = np.tile(forest.roots, gids.size).astype(np.int32)
+    # Per-point estimates of the roots (one shadow ray each).
+    rep_, within = _expand(groups.start[e_g], groups.end[e_g] - groups.start[e_g])
+    pt = (groups.start[e_g][rep_] + within).astype(np.int32)
+    mgv = _gather_kind(forest, scene, pts, pt, e_node[rep_], tracer, offset_scale, timer, stats_rays, n_points)
+    with timer("cut_selection"):
+        base = pool.append(mgv)
+        counts = groups.end[e_g] - groups.start[e_g]
+        e_off = base + np.r_[0, np.cumsum(counts)[:-1]]
+        estimate = np.zeros((n_points, 3), np.float64)
+        est0 = mgv * forest.intensity[e_node[rep_]]
+        for c in range(3):
+            estimate[:, c] = np.bincount(pt, weights=est0[:, c], minlength=n_points)
+    e_err = _group_errors(forest, groups, e_g, e_node, timer)
+
+    # Parked entries (meet the criterion when last checked), flat.
+    pk_g = np.zeros(0, np.int64)
+    pk_node = np.zeros(0, np.int32)
+    pk_err = np.zeros(0, np.float32)
+    pk_off = np.zeros(0, np.int64)
+
+    while True:
+        with timer("cut_selection"):
+            n_groups = groups.start.size
+            # Threshold of a block: error x the smallest estimate of its points.
+            lum = estimate @ LUM.astype(np.float64)
+            act = np.flatnonzero(groups.active)
+            act = act[np.argsort(groups.start[act])]
+            threshold = np.full(n_groups, np.inf, np.float32)
+            lum_min = np.minimum.reduceat(lum, groups.start[act])
+            threshold[act] = error * lum_min
+            # A block whose darkest point is much darker than its mean (a
+            # shadow boundary) is not coherent: its threshold would be set by
+            # that point for all the others.
+            uneven = np.zeros(n_groups, bool)
+            lum_mean = np.add.reduceat(lum, groups.start[act]) / (groups.end[act] - groups.start[act])
+            uneven[act] = lum_min < coherence * lum_mean
+            parked_count = np.bincount(pk_g, minlength=n_groups)
+            if e_g.size == 0:
+                # Frontier done: blocks whose threshold dropped recheck their
+                # parked nodes (blocks whose cut is full are done).
+                recheck = np.where(parked_count < max_cut, threshold, np.float32(np.inf))
+                pull = pk_err > recheck[pk_g]
+                if not pull.any():
+                    break
+                e_g, e_node, e_err, e_off = pk_g[pull], pk_node[pull], pk_err[pull], pk_off[pull]
+                keep = ~pull
+                pk_g, pk_node, pk_err, pk_off = pk_g[keep], pk_node[keep], pk_err[keep], pk_off[keep]
+                parked_count = np.bincount(pk_g, minlength=n_groups)
+            cut_size = parked_count + np.bincount(e_g, minlength=n_groups)
+            want = (e_err > threshold[e_g]) & (cut_size[e_g] < max_cut)
+
+            # Coherence: a block still refining at split_cut nodes splits in 4.
+            wanting = np.bincount(e_g[want], minlength=n_groups) > 0
+            split = wanting & (groups.level > 0) & ((cut_size >= split_cut)
+                                                    | (uneven & (cut_size >= min_cut_to_judge)))
+        if split.any():
+            with timer("cut_selection"):
+                # All entries of the split blocks (frontier and parked) go to
+                # the quadrants, with errors bounded for the quadrants.
+                in_split = split[e_g]
+                in_split_pk = split[pk_g]
+                s_g = np.r_[e_g[in_split], pk_g[in_split_pk]]
+                s_node = np.r_[e_node[in_split], pk_node[in_split_pk]]
+                s_off = np.r_[e_off[in_split], pk_off[in_split_pk]]
+                e_g, e_node, e_err, e_off = e_g[~in_split], e_node[~in_split], e_err[~in_split], e_off[~in_split]
+                keep = ~in_split_pk
+                pk_g, pk_node, pk_err, pk_off = pk_g[keep], pk_node[keep], pk_err[keep], pk_off[keep]
+                parents = np.flatnonzero(split)
+                groups.active[parents] = False
+                lvl = groups.level[parents] - 1
+                child_code = (groups.code[parents][:, None] * 4 + np.arange(4)).reshape(-1)
+                child_lvl = np.repeat(lvl, 4)
+                c_start = np.empty(child_code.size, np.int64)
+                c_end = np.empty(child_code.size, np.int64)
+                for level in np.unique(child_lvl):  # a loop over levels (<= 5), not blocks
+                    m = child_lvl == level
+                    shifted = morton >> (2 * int(level))
+                    c_start[m] = np.searchsorted(shifted, child_code[m], side="left")
+                    c_end[m] = np.searchsorted(shifted, child_code[m], side="right")
+                nonempty = c_end > c_start
+                parent_of = np.repeat(parents, 4)[nonempty]
+                new_ids = groups.add(c_start[nonempty], c_end[nonempty], child_lvl[nonempty],
+                                     child_code[nonempty])
+                rep_c, within_c = _expand(c_start[nonempty], (c_end - c_start)[nonempty])
+                point_group[c_start[nonempty][rep_c] + within_c] = new_ids[rep_c]
+                # Each entry of a parent -> one entry per non-empty quadrant.
+                order_p = np.argsort(parent_of, kind="stable")
+                par_sorted = parent_of[order_p]
+                first = np.searchsorted(par_sorted, s_g, side="left")
+                last = np.searchsorted(par_sorted, s_g, side="right")
+                rep_e, k = _expand(first, last - first)
+                child = new_ids[order_p][first[rep_e] + k]
+                n_g = child
+                n_node = s_node[rep_e]
+                n_off = s_off[rep_e] + (groups.start[child] - groups.start[s_g[rep_e]])
+            n_err = _group_errors(forest, groups, n_g, n_node, timer)
+            with timer("cut_selection"):
+                e_g = np.r_[e_g, n_g]
+                e_node = np.r_[e_node, n_node].astype(np.int32)
+                e_err = np.r_[e_err, n_err]
+                e_off = np.r_[e_off, n_off]
+            continue
+
+        with timer("cut_selection"):
+            if want.any():
+                want = _limit_to_budget(want, e_g, e_err, max_cut - cut_size, n_groups)
+            keep = ~want
+            pk_g = np.r_[pk_g, e_g[keep]]
+            pk_node = np.r_[pk_node, e_node[keep]]
+            pk_err = np.r_[pk_err, e_err[keep]]
+            pk_off = np.r_[pk_off, e_off[keep]]
+            r_g, r_node, r_off = e_g[want], e_node[want], e_off[want]
+            if r_g.size == 0:
+                e_g, e_node, e_err, e_off = r_g, r_node, e_err[:0], r_off
+                continue
+            shared = forest.shared[r_node]
+            other = forest.other[r_node]
+            counts = groups.end[r_g] - groups.start[r_g]
+            rep_, within = _expand(groups.start[r_g], counts)
+            pt = (groups.start[r_g][rep_] + within).astype(np.int32)
+            parent_mgv = pool.data[r_off[rep_] + within]
+        # The other child: one shadow ray per point of the block.
+        o_mgv = _gather_kind(forest, scene, pts, pt, other[rep_], tracer, offset_scale, timer,
+                             stats_rays, n_points)
+        with timer("cut_selection"):
+            base = pool.append(o_mgv)
+            o_off = base + np.r_[0, np.cumsum(counts)[:-1]]
+            delta = (o_mgv - parent_mgv) * forest.intensity[other[rep_]]
+            for c in range(3):
+                estimate[:, c] += np.bincount(pt, weights=delta[:, c], minlength=n_points)
+            e_g = np.repeat(r_g, 2)
+            e_node = np.stack([shared, other], axis=1).reshape(-1).astype(np.int32)
+            e_off = np.stack([r_off, o_off], axis=1).reshape(-1)
+        e_err = _group_errors(forest, groups, e_g, e_node, timer)
+
+    with timer("shading"):
+        counts = groups.end[pk_g] - groups.start[pk_g]
+        rep_, within = _expand(groups.start[pk_g], counts)
+        pt = groups.start[pk_g][rep_] + within
+        contrib = pool.data[pk_off[rep_] + within] * forest.intensity[pk_node[rep_]]
+        radiance = np.stack([np.bincount(pt, weights=contrib[:, c], minlength=n_points) for c in range(3)],
+                            axis=1)
+        n_groups = groups.start.size
+        cut_g = np.bincount(pk_g, minlength=n_groups)
+        err_g = np.bincount(pk_g, weights=pk_err, minlength=n_groups)
+        cut_size = cut_g[point_group].astype(np.int32)
+        err_sum = err_g[point_group]
+        block = (1 << groups.level[point_group]).astype(np.float32)
+        # Back to the caller's order.
+        inverse = np.empty_like(order)
+        inverse[order] = np.arange(n_points)
+    timings["block_size"] = block[inverse]
+    return CutResult(radiance[inverse], cut_size[inverse], stats_rays[inverse], err_sum[inverse], timings)
