@@ -39,9 +39,10 @@ def pixel_subset(width: int, height: int, count: int, seed: int = 1) -> np.ndarr
     return np.stack([flat % width, flat // width], axis=1)
 
 
-def run(sizes, width, height, ref_pixels, error, max_cut, threads, out=sys.stdout):
+def run(sizes, width, height, ref_pixels, error, max_cut, threads, block_cuts=False, out=sys.stdout):
+    mode = "coherent block cuts (8x8)" if block_cuts else "plain (a cut per pixel)"
     print(f"# Lightcuts benchmark: room_with_point_lights at {width}x{height}, error {error}, "
-          f"max_cut {max_cut}, threads {threads or 'all'}", file=out)
+          f"max_cut {max_cut}, threads {threads or 'all'}, {mode}", file=out)
     print("# times in seconds; phase times summed over worker threads; 'ref' is the exact "
           "reference", file=out)
     rows = []
@@ -49,7 +50,8 @@ def run(sizes, width, height, ref_pixels, error, max_cut, threads, out=sys.stdou
         scene = testscenes.room_with_point_lights(n, width, height)
         renderer = Renderer(scene, threads=threads)
         t0 = time.perf_counter()
-        lc = renderer.render(RenderSettings(error=error, max_cut=max_cut, threads=threads))
+        lc = renderer.render(RenderSettings(error=error, max_cut=max_cut, threads=threads,
+                                            block_cuts=block_cuts))
         t_lc = time.perf_counter() - t0
         n_pixels = width * height
         subset = None if ref_pixels >= n_pixels else pixel_subset(width, height, ref_pixels)
@@ -112,8 +114,11 @@ def main(argv=None) -> int:
     parser.add_argument("--error", type=float, default=0.02)
     parser.add_argument("--max-cut", type=int, default=1000)
     parser.add_argument("--threads", type=int, default=None)
+    parser.add_argument("--block-cuts", action="store_true",
+                        help="coherent block cuts (seed sec. 3.2) instead of a cut per pixel")
     args = parser.parse_args(argv)
-    run(args.sizes, args.width, args.height, args.ref_pixels, args.error, args.max_cut, args.threads)
+    run(args.sizes, args.width, args.height, args.ref_pixels, args.error, args.max_cut, args.threads,
+        block_cuts=args.block_cuts)
     return 0
 
 

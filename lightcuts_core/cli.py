@@ -31,7 +31,8 @@ def render_command(args) -> int:
         scene.width = args.width or scene.width
         scene.height = args.height or scene.height
     settings = RenderSettings(error=args.error, max_cut=args.max_cut, spp=args.spp,
-                              threads=args.threads, seed=args.seed, reference=args.reference)
+                              threads=args.threads, seed=args.seed, reference=args.reference,
+                              block_cuts=not args.no_block_cuts, block_size=args.block_size)
     try:
         settings.validate()
     except ValueError as exc:
@@ -65,6 +66,9 @@ def main(argv=None) -> int:
     r.add_argument("--max-cut", type=int, default=1000, help="largest cut per shading point (default 1000)")
     r.add_argument("--spp", type=int, default=1, help="camera samples per pixel (default 1: pixel centre)")
     r.add_argument("--reference", action="store_true", help="exact render: every light, every shadow ray")
+    r.add_argument("--no-block-cuts", action="store_true",
+                   help="a cut per shading point instead of coherent block cuts (seed sec. 3.2)")
+    r.add_argument("--block-size", type=int, default=8, help="block side in pixels for block cuts (default 8)")
     r.add_argument("--threads", type=int, default=None, help="worker threads (default: all cores)")
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--width", type=int, default=None)

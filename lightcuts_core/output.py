@@ -16,6 +16,7 @@ STAT_CHANNELS = {
     "CutSize": "cut_size",
     "ShadowRays": "shadow_rays",
     "ErrorBound": "error_bound",
+    "BlockSize": "block_size",
 }
 
 
@@ -35,8 +36,10 @@ def write_exr(path: str | os.PathLike, result) -> None:
     planes = [result.radiance[..., 0], result.radiance[..., 1], result.radiance[..., 2], result.alpha]
     names = ["R", "G", "B", "A"]
     for name, attr in STAT_CHANNELS.items():
-        planes.append(getattr(result, attr))
-        names.append(name)
+        plane = getattr(result, attr, None)
+        if plane is not None:
+            planes.append(plane)
+            names.append(name)
     pixels = np.ascontiguousarray(np.stack(planes, axis=-1), np.float32)
     spec = oiio.ImageSpec(w, h, len(names), oiio.FLOAT)
     spec.channelnames = tuple(names)
