@@ -1,0 +1,779 @@
+"""Invisible clusters (seed section 3.1, first problem): a view-independent
+visibility grid over the scene.
+
+The scene's bounds are discretised into a uniform grid of cells. For every
+cell that holds scene surface, the light-tree nodes down to depth
+``max_depth`` of each tree (the "tested nodes") are tested for complete
+invisibility from the cell. While refining a cut, a node known to be
+invisible from its shading point's cell can get an upper bound of 0.
+
+How invisibility is decided -- a SAMPLED test, NOT a conservative one
+----------------------------------------------------------------------
+For cell c and node k, S surface sample points x_i of the cell (area-weighted
+samples of the triangles, binned to cells, picked round-robin over the cell's
+2x2x2 sub-cells) and L sample lights y_j of the node (its representative and
+L-1 lights stratified over the node's lights in depth-first order, which is
+spatially coherent) give up to S*L shadow rays x_i -> y_j. The node is marked
+invisible from the cell only when every one of them is blocked:
+
+    invisible(c, k)  <=>  V(x_i, y_j) = 0  for all i < S, j < L.
+
+Each ray starts at x_i + s * n_i * eps, n_i the triangle's geometric normal,
+s = sign(dot(n_i, y_j - x_i)) (for a directional light: dot(n_i, d_j)) and
+eps = ``shadow.shadow_offset(scene)``, and stops eps short of the light. A
+shading point lies on a surface and is offset along its viewer-side normal;
+either side of a surface may face the camera, but only the side facing the
+light can receive it (M = f * max(0, dot(n, wi)) is 0 on the other side), so
+the ray of the light's side is the one that matters.
+
+This can mark a node invisible that some point of the cell does see (a
+penumbra edge crossing the cell, a light of the node that no sample hit): its
+effect on the image error must be measured against the exact reference.
+``false_invisible_rate`` measures how often that happens with fresh points and
+lights. Cells with no surface samples, or fewer than ``min_cell_points``, get
+no entry (``cell_of`` gives -1 there): nothing is ever invisible from them.
+
+Testing top-down, with early exit
+---------------------------------
+Levels are tested top-down from the roots. A node invisible from a cell makes
+all its descendants invisible from it (their lights are a subset), so its
+children are not tested; they are marked by propagation. A visible pair stops
+at its first clear ray (rays are traced in rounds of 1, 2, 4, ... per pending
+pair), and the clear ray's light (the "witness") lies in one of the node's
+children, which is then visible with no ray at all; only the other child is
+tested at the next level. Invisible pairs cost S*L rays; visible ones a few.
+
+Lookup
+------
+``marks (C, N_t) bool``: C surface cells x N_t tested nodes, True = invisible
+(the node itself, or propagated from a tested ancestor). ``node_tested (K,)``
+maps every forest node to its deepest tested ancestor-or-self, so
+``invisible(cell, node) = marks[cell, node_tested[node]]``, O(1) per pair;
+descendants of a tested node inherit its mark.
+
+Cache
+-----
+``VisibilityGrid.load_or_build`` keys the result by sha256 of the triangles,
+all light arrays, the light forest's structure and the build parameters (not
+the camera), stored as ``.npz`` in ``$LIGHTCUTS_CACHE_DIR`` or
+``~/.cache/lightcuts``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import time
+
+import numpy as np
+
+from . import cache as _cache
+from .shadow import shadow_offset
+
+FORMAT_VERSION = 1
+CACHE_TAG = f"lightcuts-visgrid-v{FORMAT_VERSION}"
+
+# Build parameters and their defaults (the cache key holds all of them).
+DEFAULT_PARAMS = dict(
+    cell_size=None,          # float (cubic cells) or (3,) metres; None: from max_cells
+    resolution=None,         # (nx, ny, nz); overrides cell_size
+    max_cells=32,            # cells along the longest axis when neither is given
+    max_depth=7,             # test every node of depth <= max_depth of each tree
+    points_per_cell=32,      # S surface sample points per cell
+    lights_per_node=16,      # L sample lights per node (representative + L-1)
+    oversample=1.0,          # area samples drawn per cell ~ oversample * S
+    min_cell_points=1,       # cells with fewer surface samples get no entry
+    seed=0,
+    chunk_rays=1 << 20,      # rays per tracer call
+)
+
+
+# --------------------------------------------------------------------------
+# light lists of the forest's nodes
+# --------------------------------------------------------------------------
+@dataclasses.dataclass
+class ForestLayout:
+    """Depth-first leaf order of a LightForest, computed level by level.
+
+    Per node (K,): depth int32 (root 0), parent int32 (-1 at roots), start
+    int64 (depth-first position of its first light), count int64 (its number
+    of lights), rep_pos int64 (position of its representative). leaf_node
+    (n_leaves,) int32: the leaf at each position; the lights of node k are
+    ``forest.rep[leaf_node[start[k] : start[k] + count[k]]]`` (of kind
+    ``forest.kind[k]``). levels: list of node-id arrays, one per depth."""
+
+    depth: np.ndarray
+    parent: np.ndarray
+    start: np.ndarray
+    count: np.ndarray
+    rep_pos: np.ndarray
+    leaf_node: np.ndarray
+    levels: list
+
+    @classmethod
+    def of(cls, forest) -> "ForestLayout":
+        n_nodes = forest.rep.shape[0]
+        depth = np.full(n_nodes, -1, np.int32)
+        parent = np.full(n_nodes, -1, np.int32)
+        levels = []
+        level = np.asarray(forest.roots, np.int64)
+        d = 0
+        while level.size:
+            depth[level] = d
+            levels.append(level)
+            inner = level[~forest.leaf[level]]
+            s, o = forest.shared[inner], forest.other[inner]
+            parent[s] = inner
+            parent[o] = inner
+            level = np.concatenate([s, o]).astype(np.int64)
+            d += 1
+        # count: bottom-up, count(k) = count(shared) + count(other), 1 at a leaf
+        count = forest.leaf.astype(np.int64)
+        rep_pos = np.zeros(n_nodes, np.int64)
+        for level in reversed(levels):
+            inner = level[~forest.leaf[level]]
+            count[inner] = count[forest.shared[inner]] + count[forest.other[inner]]
+        # start: top-down, shared child first, then the other child
+        start = np.zeros(n_nodes, np.int64)
+        roots = np.asarray(forest.roots, np.int64)
+        start[roots] = np.concatenate([[0], np.cumsum(count[roots])[:-1]])
+        for level in levels:
+            inner = level[~forest.leaf[level]]
+            start[forest.shared[inner]] = start[inner]
+            start[forest.other[inner]] = start[inner] + count[forest.shared[inner]]
+        leaves = np.flatnonzero(forest.leaf)
+        leaf_node = np.empty(int(count[roots].sum()), np.int32)
+        leaf_node[start[leaves]] = leaves
+        # the representative is the leaf reached through shared children
+        rep_pos[leaves] = start[leaves]
+        for level in reversed(levels):
+            inner = level[~forest.leaf[level]]
+            rep_pos[inner] = rep_pos[forest.shared[inner]]
+        return cls(depth, parent, start, count, rep_pos, leaf_node, levels)
+
+    def lights(self, forest, node: int) -> np.ndarray:
+        """Light indices (within the node's kind) of one node (for tests)."""
+        a = int(self.start[node])
+        return forest.rep[self.leaf_node[a:a + int(self.count[node])]]
+
+
+def light_targets(scene, forest, layout: ForestLayout):
+    """Per depth-first position (n_leaves,): target (n_leaves,3) float32 (the
+    light's position, or its unit direction towards the light for directional
+    lights) and is_dir (n_leaves,) bool."""
+    leaf = layout.leaf_node
+    light = forest.rep[leaf]
+    kind = forest.kind[leaf]
+    sources = (scene.omni_position, scene.oriented_position, scene.directional_direction)
+    target = np.zeros((leaf.size, 3), np.float32)
+    for k, arr in enumerate(sources):
+        sel = kind == k
+        if sel.any():
+            target[sel] = arr[light[sel]]
+    return target, kind == 2
+
+
+# --------------------------------------------------------------------------
+# surface samples
+# --------------------------------------------------------------------------
+def surface_samples(tri_vertices, density: float, rng):
+    """Area-weighted uniform points on the triangles: about ``density`` per
+    square metre (stochastic rounding per triangle, at least one on every
+    non-degenerate triangle). Returns position (N,3) float64, geometric unit
+    normal (N,3) float64, triangle (N,) int64."""
+    v = np.asarray(tri_vertices, np.float64)
+    cross = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
+    area2 = np.linalg.norm(cross, axis=1)                 # 2 * area
+    ok = area2 > 1e-14 * max(float(area2.max(initial=0.0)), 1e-30)
+    n_per = np.floor(0.5 * area2 * density + rng.random(area2.size)).astype(np.int64)
+    n_per = np.where(ok, np.maximum(n_per, 1), 0)
+    tri = np.repeat(np.arange(area2.size), n_per)
+    # uniform barycentrics: s = sqrt(r1), (1 - s, s (1 - r2), s r2)
+    r1, r2 = rng.random(tri.size), rng.random(tri.size)
+    s = np.sqrt(r1)
+    b1, b2 = s * (1 - r2), s * r2
+    vt = v[tri]
+    pos = vt[:, 0] + b1[:, None] * (vt[:, 1] - vt[:, 0]) + b2[:, None] * (vt[:, 2] - vt[:, 0])
+    nrm = cross[tri] / area2[tri, None]
+    return pos, nrm, tri
+
+
+def clip_triangles_to_cells(tri_vertices, lo, cell_size, res, max_pairs=1 << 24):
+    """Each triangle clipped to each grid cell its bounding box overlaps
+    (Sutherland-Hodgman against the cell's 6 planes, vectorised over the
+    (triangle, cell) pairs). Returns tri (Q,) int64, cell_flat (Q,) int64,
+    polygon (Q,9,3) float64 and count (Q,) int64 (vertices; < 3 when the
+    triangle misses or only touches the cell)."""
+    v = np.asarray(tri_vertices, np.float64)
+    i0 = np.clip(np.floor((v.min(1) - lo) / cell_size).astype(np.int64), 0, res - 1)
+    i1 = np.clip(np.floor((v.max(1) - lo) / cell_size).astype(np.int64), 0, res - 1)
+    span = i1 - i0 + 1                                   # (T,3)
+    n_pairs = span.prod(1)
+    if int(n_pairs.sum()) > max_pairs:
+        raise ValueError(f"visibility grid: {int(n_pairs.sum())} triangle-cell pairs; use larger cells")
+    tri = np.repeat(np.arange(v.shape[0]), n_pairs)
+    k = np.arange(tri.size) - np.repeat(np.cumsum(n_pairs) - n_pairs, n_pairs)
+    s = span[tri]
+    ijk = i0[tri] + np.stack([k % s[:, 0], (k // s[:, 0]) % s[:, 1], k // (s[:, 0] * s[:, 1])], 1)
+    cell_flat = ijk[:, 0] + res[0] * (ijk[:, 1] + res[1] * ijk[:, 2])
+    c_lo = lo + ijk * cell_size
+    c_hi = c_lo + cell_size
+    q = tri.size
+    poly = np.zeros((q, 9, 3))
+    poly[:, :3] = v[tri]
+    count = np.full(q, 3, np.int64)
+    slot = np.arange(9)
+    for axis in range(3):
+        for sign, bound in ((1.0, c_lo[:, axis]), (-1.0, c_hi[:, axis])):
+            f = sign * (poly[:, :, axis] - bound[:, None])              # >= 0 inside
+            valid = slot[None, :] < count[:, None]
+            nxt = np.where(slot[None, :] + 1 < count[:, None], slot[None, :] + 1, 0)
+            f_n = np.take_along_axis(f, nxt, 1)
+            p_n = np.take_along_axis(poly, nxt[:, :, None], 1)
+            inside, inside_n = f >= 0, f_n >= 0
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t = np.where(inside != inside_n, f / (f - f_n), 0.0)
+            cut = poly + t[:, :, None] * (p_n - poly)
+            out = np.stack([poly, cut], 2).reshape(q, 18, 3)
+            keep = np.stack([valid & inside, valid & (inside != inside_n)], 2).reshape(q, 18)
+            order = np.argsort(~keep, axis=1, kind="stable")[:, :9]
+            poly = np.take_along_axis(out, order[:, :, None], 1)
+            count = np.minimum(keep.sum(1), 9)
+    return tri, cell_flat, poly, count
+
+
+def polygon_points(tri_vertices, lo, cell_size, res, inset=0.01):
+    """Vertices of every triangle clipped to every cell, moved ``inset`` of
+    the way towards their polygon's centroid (inside the cell and the
+    triangle, off its edges). Returns position (N,3), unit geometric normal
+    (N,3) float64 and cell_flat (N,) int64 (the clipped cell)."""
+    v = np.asarray(tri_vertices, np.float64)
+    cross = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
+    area2 = np.linalg.norm(cross, axis=1)
+    tri, cell_flat, poly, count = clip_triangles_to_cells(v, lo, cell_size, res)
+    ok = (count >= 3) & (area2[tri] > 1e-14 * max(float(area2.max(initial=0.0)), 1e-30))
+    tri, cell_flat, poly, count = tri[ok], cell_flat[ok], poly[ok], count[ok]
+    valid = np.arange(9)[None, :] < count[:, None]
+    centroid = (poly * valid[:, :, None]).sum(1) / count[:, None]
+    pts = poly + inset * (centroid[:, None, :] - poly)
+    q, k = np.nonzero(valid)
+    return pts[q, k], (cross[tri] / area2[tri, None])[q], cell_flat[q]
+
+
+def _rank_in_runs(keys_sorted):
+    """Rank of each element within its run of equal keys (keys sorted)."""
+    n = keys_sorted.size
+    if n == 0:
+        return np.zeros(0, np.int64)
+    run_start = np.flatnonzero(np.r_[True, keys_sorted[1:] != keys_sorted[:-1]])
+    run_len = np.diff(np.r_[run_start, n])
+    return np.arange(n) - np.repeat(run_start, run_len)
+
+
+# --------------------------------------------------------------------------
+# shadow rays from cell samples to node lights
+# --------------------------------------------------------------------------
+def _clear_rays(tracer, x, n, target, is_dir, eps, chunk_rays):
+    """(R,) bool: True where the ray from surface point x (R,3) towards the
+    light target (R,3) is clear. The origin is offset by eps along the
+    geometric normal n (R,3) on the light's side,
+    o = x + sign(dot(n, y - x)) * eps * n; the ray stops eps short of a
+    positional light (tfar = |y - o| - eps); directional rays (is_dir, y the
+    unit direction towards the light) are unbounded. float32 throughout."""
+    out = np.empty(x.shape[0], bool)
+    eps32 = np.float32(eps)
+    for a in range(0, x.shape[0], chunk_rays):
+        b = min(a + chunk_rays, x.shape[0])
+        xa, na, ya, da = x[a:b], n[a:b], target[a:b], is_dir[a:b]
+        any_dir = bool(da.any())
+        w = np.where(da[:, None], ya, ya - xa) if any_dir else ya - xa
+        side = np.where(np.einsum("ij,ij->i", na, w) >= 0, eps32, -eps32)
+        origin = xa + side[:, None] * na
+        if any_dir:
+            w = np.where(da[:, None], ya, ya - origin)
+        else:
+            w = ya - origin
+        dist = np.sqrt(np.einsum("ij,ij->i", w, w))
+        direction = w / np.maximum(dist, np.float32(1e-30))[:, None]
+        tfar = dist - eps32
+        if any_dir:
+            tfar = np.where(da, np.float32(1e30), tfar)
+        blocked = tracer.occluded(origin, direction, tfar)
+        # a light (almost) on the surface point counts as seen
+        out[a:b] = ~blocked | (tfar <= eps32)
+    return out
+
+
+def _sample_positions(layout, nodes, j, n_lights_per_node, rng):
+    """Depth-first light positions (R,) for sample index j (R,) of nodes (R,):
+    j = 0 is the representative, j >= 1 a random light of stratum j-1 of
+    L-1 strata over the node's depth-first range."""
+    start, count = layout.start[nodes], layout.count[nodes]
+    strata = max(n_lights_per_node - 1, 1)
+    u = (np.maximum(j - 1, 0) + rng.random(nodes.size)) / strata
+    pos = start + np.minimum((u * count).astype(np.int64), count - 1)
+    return np.where(j == 0, layout.rep_pos[nodes], pos)
+
+
+# --------------------------------------------------------------------------
+# the grid
+# --------------------------------------------------------------------------
+@dataclasses.dataclass
+class VisibilityGrid:
+    """Uniform grid with, per surface cell, the tested nodes invisible from it.
+
+    lo (3,) float64 grid origin, cell_size (3,) float64, resolution (3,)
+    int64 (nx, ny, nz); cell_flat (C,) int64 sorted flat ids
+    ix + nx * (iy + ny * iz) of the C surface cells; tested_nodes (N_t,)
+    int32 forest ids of the tested nodes; node_tested (K,) int32 index into
+    tested_nodes of each node's deepest tested ancestor-or-self (-1: none);
+    marks (C, N_t) bool, True = invisible from the cell; stats: dict of build
+    figures; from_cache: loaded from disk; key / path: cache key and file."""
+
+    lo: np.ndarray
+    cell_size: np.ndarray
+    resolution: np.ndarray
+    cell_flat: np.ndarray
+    tested_nodes: np.ndarray
+    node_tested: np.ndarray
+    marks: np.ndarray
+    stats: dict = dataclasses.field(default_factory=dict)
+    params: dict = dataclasses.field(default_factory=dict)
+    from_cache: bool = False
+    key: str = ""
+    path: str = ""
+
+    def __post_init__(self):
+        n_grid = int(np.prod(self.resolution))
+        self._dense = None
+        if n_grid <= (1 << 24):
+            self._dense = np.full(n_grid, -1, np.int32)
+            self._dense[self.cell_flat] = np.arange(self.cell_flat.size, dtype=np.int32)
+
+    # -- lookups -------------------------------------------------------------
+    @property
+    def n_cells(self) -> int:
+        return int(self.cell_flat.size)
+
+    def cell_of(self, position) -> np.ndarray:
+        """Surface-cell index (P,) int32 of positions (P,3); -1 outside the
+        grid or in a cell with no entry (nothing is invisible from there)."""
+        p = np.asarray(position, np.float64).reshape(-1, 3)
+        idx = np.floor((p - self.lo) / self.cell_size)
+        inside = np.all((idx >= 0) & (idx < self.resolution), axis=1) & np.all(np.isfinite(idx), axis=1)
+        idx = np.where(inside[:, None], idx, 0).astype(np.int64)
+        flat = idx[:, 0] + self.resolution[0] * (idx[:, 1] + self.resolution[1] * idx[:, 2])
+        if self._dense is not None:
+            cell = self._dense[flat]
+        else:
+            k = np.minimum(np.searchsorted(self.cell_flat, flat), max(self.cell_flat.size - 1, 0))
+            cell = np.where(self.cell_flat[k] == flat, k, -1).astype(np.int32) if self.cell_flat.size \
+                else np.full(flat.size, -1, np.int32)
+        return np.where(inside, cell, -1).astype(np.int32)
+
+    def invisible(self, cell, node) -> np.ndarray:
+        """(E,) bool for pairs cell (E,) (from cell_of), node (E,) forest ids:
+        True if the node or one of its tested ancestors is marked invisible
+        from the cell. O(1) per pair: marks[cell, node_tested[node]]."""
+        cell = np.asarray(cell, np.int64)
+        node = np.asarray(node, np.int64)
+        t = self.node_tested[node]
+        ok = (cell >= 0) & (t >= 0)
+        out = np.zeros(cell.shape, bool)
+        out[ok] = self.marks[cell[ok], t[ok]]
+        return out
+
+    def invisible_at(self, position, node) -> np.ndarray:
+        """invisible(cell_of(position (E,3)), node (E,))."""
+        return self.invisible(self.cell_of(position), node)
+
+    @property
+    def invisible_fraction(self) -> float:
+        """Fraction of (surface cell, tested node) pairs marked invisible."""
+        return float(self.marks.mean()) if self.marks.size else 0.0
+
+    # -- build ---------------------------------------------------------------
+    @classmethod
+    def build(cls, scene, forest, tracer, **params) -> "VisibilityGrid":
+        """Sampled visibility preprocess (see the module docstring).
+
+        params (defaults in DEFAULT_PARAMS): cell_size (float or (3,)) or
+        resolution (nx, ny, nz) or max_cells (cells along the longest axis);
+        max_depth (nodes of depth <= max_depth are tested); points_per_cell S;
+        lights_per_node L; oversample (surface samples drawn ~ oversample * S
+        per cell, S of them kept, spread over the cell's 2x2x2 sub-cells);
+        min_cell_points; seed; chunk_rays."""
+        p = _resolve_params(params)
+        t0 = time.perf_counter()
+        rng = np.random.default_rng(p["seed"])
+        layout = ForestLayout.of(forest)
+        target, is_dir = light_targets(scene, forest, layout)
+        eps = float(shadow_offset(scene))
+        lo, cell_size, res = _grid_geometry(scene, p)
+
+        # Surface samples: density so that a cell-sized planar patch
+        # (area ~ h^2, h the middle cell extent) gets ~ oversample * S points.
+        h2 = float(np.sort(cell_size)[1]) ** 2
+        density = p["oversample"] * p["points_per_cell"] / h2
+        pos, nrm, _ = surface_samples(scene.tri_vertices, density, rng)
+        # Plus the vertices of the triangles clipped to the cells: the
+        # extreme points of the cell's surface (for one convex occluder the
+        # lit part of a convex patch, if any, holds one of its vertices).
+        v_pos, v_nrm, v_cell = polygon_points(scene.tri_vertices, lo, cell_size, res)
+        cell_flat, pts, nrms = _pick_cell_points(pos, nrm, v_pos, v_nrm, v_cell, lo, cell_size, res,
+                                                 p["points_per_cell"], p["min_cell_points"], rng)
+        n_cells = cell_flat.size
+        # (C*S, 3) float32: point i of cell c at row c * S + i
+        pts_flat = np.ascontiguousarray(pts.reshape(-1, 3), np.float32)
+        nrms_flat = np.ascontiguousarray(nrms.reshape(-1, 3), np.float32)
+        t_samples = time.perf_counter() - t0
+
+        # Tested nodes: every node of depth <= max_depth, in level order.
+        n_levels = min(p["max_depth"] + 1, len(layout.levels))
+        tested = np.concatenate(layout.levels[:n_levels]).astype(np.int32)
+        tested_index = np.full(forest.rep.shape[0], -1, np.int32)
+        tested_index[tested] = np.arange(tested.size, dtype=np.int32)
+        node_tested = _deepest_tested(forest, layout, tested_index)
+        marks = np.zeros((n_cells, tested.size), bool)
+
+        S, L = p["points_per_cell"], p["lights_per_node"]
+        # (point, light) sample order: a fixed random permutation of the S*L
+        # combinations, rotated per pair.
+        combo = rng.permutation(S * L)
+        combo_i, combo_j = combo % S, combo // S
+        rays = pairs_traced = 0
+        pc = np.repeat(np.arange(n_cells, dtype=np.int64), len(forest.roots))
+        pn = np.tile(np.asarray(forest.roots, np.int64), n_cells)
+        pw = np.full(pc.size, -1, np.int64)             # witness position, -1: none
+        for d in range(n_levels):
+            if pc.size == 0:
+                break
+            need = pw < 0
+            q = np.flatnonzero(need)
+            pairs_traced += q.size
+            vis_q, wit_q, n_rays = _test_pairs(tracer, pts_flat, nrms_flat, pc[q], pn[q], layout, target, is_dir,
+                                               combo_i, combo_j, S, L, eps, p["chunk_rays"], rng)
+            rays += n_rays
+            visible = ~need
+            visible[q] = vis_q
+            pw[q] = wit_q
+            inv = ~visible
+            marks[pc[inv], tested_index[pn[inv]]] = True
+            if d + 1 >= n_levels:
+                break
+            # visible inner nodes: both children go to the next level; the
+            # child holding the witness light is visible already.
+            go = visible & ~forest.leaf[pn]
+            c_cell, c_node, c_wit = pc[go], pn[go], pw[go]
+            kids = np.stack([forest.shared[c_node], forest.other[c_node]], 1).astype(np.int64)
+            k_start = layout.start[kids]
+            k_wit = np.where((c_wit[:, None] >= k_start) & (c_wit[:, None] < k_start + layout.count[kids]),
+                             c_wit[:, None], -1)
+            pc = np.repeat(c_cell, 2)
+            pn = kids.reshape(-1)
+            pw = k_wit.reshape(-1)
+
+        # Children of invisible nodes were not tested: they inherit the mark.
+        for level in layout.levels[1:n_levels]:
+            marks[:, tested_index[level]] |= marks[:, tested_index[layout.parent[level]]]
+
+        stats = dict(
+            seconds=time.perf_counter() - t0, sample_seconds=t_samples, rays=int(rays),
+            surface_samples=int(pos.shape[0]), cells=int(n_cells), grid_cells=int(np.prod(res)),
+            tested_nodes=int(tested.size), pairs=int(marks.size), pairs_traced=int(pairs_traced),
+            invisible_pairs=int(marks.sum()),
+            invisible_fraction=float(marks.mean()) if marks.size else 0.0)
+        return cls(lo=lo, cell_size=cell_size, resolution=res, cell_flat=cell_flat, tested_nodes=tested,
+                   node_tested=node_tested, marks=marks, stats=stats, params=p)
+
+    # -- cache ---------------------------------------------------------------
+    @staticmethod
+    def cache_key(scene, forest, **params) -> str:
+        """sha256 of the triangles, every light array, the forest structure
+        and the resolved build parameters. The camera is not part of it."""
+        p = _resolve_params(params)
+        arrays = {name: getattr(scene, name) for name in (
+            "tri_vertices", "omni_position", "omni_intensity", "omni_spot_axis", "omni_spot_cos_half",
+            "omni_spot_blend", "oriented_position", "oriented_normal", "oriented_intensity",
+            "directional_direction", "directional_irradiance")}
+        for name in ("rep", "kind", "shared", "other", "leaf", "roots", "bbox_min", "bbox_max"):
+            arrays["forest_" + name] = getattr(forest, name)
+        return _cache.content_key(CACHE_TAG, arrays, p)
+
+    @classmethod
+    def load_or_build(cls, scene, forest, tracer, cache_dir: str | None = None, **params) -> "VisibilityGrid":
+        """The grid from ``cache_dir`` (default ``cache.default_cache_dir()``)
+        when an entry with this scene's key exists (``from_cache`` True),
+        else built and stored (``from_cache`` False)."""
+        p = _resolve_params(params)
+        key = cls.cache_key(scene, forest, **p)
+        folder = cache_dir or _cache.default_cache_dir()
+        path = os.path.join(folder, f"visgrid-{key[:40]}.npz")
+        data = _cache.load_npz(path)
+        if data is not None and str(data.get("key", "")) == key:
+            grid = cls._from_arrays(data, forest)
+            if grid is not None:
+                grid.from_cache, grid.key, grid.path = True, key, path
+                return grid
+        grid = cls.build(scene, forest, tracer, **p)
+        grid.key, grid.path = key, path
+        try:
+            _cache.save_npz(path, **grid._to_arrays())
+        except OSError as exc:                      # a read-only cache is not fatal
+            grid.stats["cache_error"] = str(exc)
+        return grid
+
+    def _to_arrays(self) -> dict:
+        return dict(
+            key=np.asarray(self.key), format=np.asarray(FORMAT_VERSION), lo=self.lo,
+            cell_size=self.cell_size, resolution=self.resolution, cell_flat=self.cell_flat,
+            tested_nodes=self.tested_nodes, marks_packed=np.packbits(self.marks, axis=1),
+            n_tested=np.asarray(self.tested_nodes.size),
+            stats=np.asarray(json.dumps(self.stats)), params=np.asarray(json.dumps(self.params)))
+
+    @classmethod
+    def _from_arrays(cls, data: dict, forest) -> "VisibilityGrid | None":
+        try:
+            if int(data["format"]) != FORMAT_VERSION:
+                return None
+            tested = data["tested_nodes"].astype(np.int32)
+            marks = np.unpackbits(data["marks_packed"], axis=1, count=int(data["n_tested"])).astype(bool)
+            tested_index = np.full(forest.rep.shape[0], -1, np.int32)
+            tested_index[tested] = np.arange(tested.size, dtype=np.int32)
+            node_tested = _deepest_tested(forest, ForestLayout.of(forest), tested_index)
+            return cls(lo=data["lo"], cell_size=data["cell_size"], resolution=data["resolution"],
+                       cell_flat=data["cell_flat"], tested_nodes=tested, node_tested=node_tested,
+                       marks=marks, stats=json.loads(str(data["stats"])),
+                       params=json.loads(str(data["params"])))
+        except (KeyError, ValueError, IndexError):
+            return None
+
+
+def _resolve_params(params: dict) -> dict:
+    unknown = set(params) - set(DEFAULT_PARAMS)
+    if unknown:
+        raise TypeError(f"VisibilityGrid: unknown parameters {sorted(unknown)}")
+    p = dict(DEFAULT_PARAMS)
+    p.update(params)
+    for name in ("cell_size", "resolution"):
+        v = p[name]
+        if v is not None and np.ndim(v) > 0:
+            p[name] = [float(x) if name == "cell_size" else int(x) for x in np.asarray(v).ravel()]
+        elif v is not None:
+            p[name] = float(v) if name == "cell_size" else int(v)
+    for name in ("max_cells", "max_depth", "points_per_cell", "lights_per_node", "min_cell_points",
+                 "seed", "chunk_rays"):
+        p[name] = int(p[name])
+    p["oversample"] = float(p["oversample"])
+    if p["points_per_cell"] < 1 or p["lights_per_node"] < 1 or p["max_depth"] < 0:
+        raise ValueError("VisibilityGrid: points_per_cell, lights_per_node >= 1 and max_depth >= 0")
+    return p
+
+
+def _grid_geometry(scene, p):
+    """lo (3,), cell_size (3,), resolution (3,) int64 over the scene bounds,
+    padded by 1e-4 of the diagonal so that surfaces on the bounds are inside."""
+    lo, hi = scene.bounds()
+    pad = 1e-4 * max(float(np.linalg.norm(hi - lo)), 1e-3)
+    lo, hi = lo - pad, hi + pad
+    ext = hi - lo
+    if p["resolution"] is not None:
+        res = np.broadcast_to(np.asarray(p["resolution"], np.int64), (3,)).copy()
+    else:
+        if p["cell_size"] is not None:
+            h = np.broadcast_to(np.asarray(p["cell_size"], np.float64), (3,))
+        else:
+            h = np.full(3, ext.max() / p["max_cells"])
+        res = np.ceil(ext / h - 1e-9).astype(np.int64)
+    res = np.maximum(res, 1)
+    return lo, ext / res, res
+
+
+def _pick_cell_points(pos, nrm, v_pos, v_nrm, v_cell, lo, cell_size, res, S, min_points, rng):
+    """Bin the area samples pos (N,3) to cells, add the clipped-polygon
+    vertices v_pos (V,3) of cells v_cell (V,), and keep S points per cell:
+    vertices and area samples alternate, each class taken round-robin over
+    the cell's 2x2x2 sub-cells in random order (cells with fewer than S
+    candidates repeat theirs cyclically). Cells with fewer than min_points
+    candidates are dropped. Returns cell_flat (C,) sorted, points (C,S,3),
+    normals (C,S,3)."""
+    g = (pos - lo) / cell_size
+    idx = np.clip(np.floor(g).astype(np.int64), 0, res - 1)
+    a_cell = idx[:, 0] + res[0] * (idx[:, 1] + res[1] * idx[:, 2])
+    pos = np.concatenate([v_pos, pos])
+    nrm = np.concatenate([v_nrm, nrm])
+    flat = np.concatenate([v_cell, a_cell])
+    cls = np.r_[np.zeros(v_cell.size, np.int64), np.ones(a_cell.size, np.int64)]
+    # sub-cell of each candidate, from its cell's corner
+    ijk = np.stack([flat % res[0], (flat // res[0]) % res[1], flat // (res[0] * res[1])], 1)
+    frac = (pos - lo) / cell_size - ijk
+    sub = ((frac >= 0.5).astype(np.int64) * np.array([1, 2, 4])).sum(1)
+    key = rng.random(flat.size)
+    group = (flat * 2 + cls) * 8 + sub
+    # rank within (cell, class, sub-cell) in random order
+    o = np.lexsort((key, group))
+    rank = np.empty(flat.size, np.int64)
+    rank[o] = _rank_in_runs(group[o])
+    # rank within (cell, class): round-robin over sub-cells
+    o = np.lexsort((key, rank, flat * 2 + cls))
+    rank_c = np.empty(flat.size, np.int64)
+    rank_c[o] = _rank_in_runs((flat * 2 + cls)[o])
+    # within a cell: the two classes alternate
+    o = np.lexsort((cls, rank_c, flat))
+    flat_s = flat[o]
+    cells, first, count = np.unique(flat_s, return_index=True, return_counts=True)
+    keep = count >= max(min_points, 1)
+    cells, first, count = cells[keep], first[keep], count[keep]
+    i = np.arange(S)
+    sel = o[first[:, None] + i[None, :] % count[:, None]]           # (C,S)
+    return cells.astype(np.int64), pos[sel], nrm[sel]
+
+
+def _deepest_tested(forest, layout, tested_index):
+    """(K,) int32: tested_index of each node's deepest tested ancestor-or-self,
+    top-down level by level."""
+    out = np.full(forest.rep.shape[0], -1, np.int32)
+    for level in layout.levels:
+        par = layout.parent[level]
+        inherited = np.where(par >= 0, out[np.maximum(par, 0)], -1)
+        out[level] = np.where(tested_index[level] >= 0, tested_index[level], inherited)
+    return out
+
+
+def _test_pairs(tracer, pts_flat, nrms_flat, cell, node, layout, target, is_dir, combo_i, combo_j, S, L, eps,
+                chunk_rays, rng):
+    """Sampled visibility of pairs cell (P,), node (P,): up to S*L rays each,
+    in rounds of 1, 2, 4, ... rays per still-undecided pair; a pair is
+    visible at its first clear ray. Returns visible (P,) bool, witness (P,)
+    int64 (depth-first position of the light of a clear ray, -1 if none) and
+    the number of rays traced."""
+    n = cell.size
+    visible = np.zeros(n, bool)
+    witness = np.full(n, -1, np.int64)
+    rot_i = rng.integers(0, S, n)
+    rot_j = rng.integers(0, L, n)
+    undecided = np.arange(n)
+    m0, step, rays = 0, 1, 0
+    total = S * L
+    while m0 < total and undecided.size:
+        m1 = min(total, m0 + step)
+        width = m1 - m0
+        per = max(1, chunk_rays // width)
+        for a in range(0, undecided.size, per):
+            q = undecided[a:a + per]
+            r_pair = np.repeat(q, width)
+            m = np.tile(np.arange(m0, m1), q.size)
+            i = (combo_i[m] + rot_i[r_pair]) % S
+            j = (combo_j[m] + rot_j[r_pair]) % L
+            lpos = _sample_positions(layout, node[r_pair], j, L, rng)
+            flat = cell[r_pair] * S + i
+            clear = _clear_rays(tracer, pts_flat[flat], nrms_flat[flat], target[lpos], is_dir[lpos], eps, r_pair.size)
+            rays += r_pair.size
+            hit = np.flatnonzero(clear)
+            if hit.size:
+                # first clear ray per pair (r_pair is sorted by pair)
+                first = hit[np.r_[True, r_pair[hit][1:] != r_pair[hit][:-1]]]
+                visible[r_pair[first]] = True
+                witness[r_pair[first]] = lpos[first]
+        undecided = undecided[~visible[undecided]]
+        m0, step = m1, step * 2
+    return visible, witness, rays
+
+
+# --------------------------------------------------------------------------
+# measurement
+# --------------------------------------------------------------------------
+def false_invisible_rate(grid: VisibilityGrid, scene, forest, tracer, n_pairs: int = 4000,
+                         points: int = 32, lights: int = 16, seed: int = 12345) -> dict:
+    """Check marked pairs against fresh samples: up to n_pairs random
+    (cell, tested node) pairs marked invisible (directly or inherited);
+    for each, ``points`` fresh surface points of the cell (a new surface
+    sampling with ``seed``, uniform within the cell) and ``lights`` lights of
+    the node (its representative and uniform random ones), every point x
+    every light traced. A pair with any clear ray is a false invisible.
+
+    Returns dict(checked, false, rate = false / checked, rays, clear_rays)."""
+    rng = np.random.default_rng(seed)
+    layout = ForestLayout.of(forest)
+    target, is_dir = light_targets(scene, forest, layout)
+    eps = float(shadow_offset(scene))
+    cell_m, tn_m = np.nonzero(grid.marks)
+    if cell_m.size == 0:
+        return dict(checked=0, false=0, rate=0.0, rays=0, clear_rays=0)
+    if cell_m.size > n_pairs:
+        pick = rng.choice(cell_m.size, n_pairs, replace=False)
+        cell_m, tn_m = cell_m[pick], tn_m[pick]
+    # fresh surface samples, binned with the grid's own lookup
+    h2 = float(np.sort(grid.cell_size)[1]) ** 2
+    pos, nrm, _ = surface_samples(scene.tri_vertices, 4.0 * points / h2, rng)
+    cell = grid.cell_of(pos)
+    ok = cell >= 0
+    pos, nrm, cell = pos[ok], nrm[ok], cell[ok]
+    order = np.argsort(cell, kind="stable")
+    pos, nrm, cell = pos[order], nrm[order], cell[order]
+    first = np.searchsorted(cell, np.arange(grid.n_cells))
+    count = np.searchsorted(cell, np.arange(grid.n_cells), side="right") - first
+    has = count[cell_m] > 0
+    cell_m, tn_m = cell_m[has], tn_m[has]
+    nodes = grid.tested_nodes[tn_m].astype(np.int64)
+    n = cell_m.size
+    # rays: pair x point x light
+    r_pair = np.repeat(np.arange(n), points * lights)
+    k_pt = rng.integers(0, 1 << 62, r_pair.size) % count[cell_m][r_pair]
+    sample = first[cell_m][r_pair] + k_pt
+    k_light = np.tile(np.arange(lights), n * points)
+    u = rng.random(r_pair.size)
+    nd = nodes[r_pair]
+    lpos = np.where(k_light == 0, layout.rep_pos[nd],
+                    layout.start[nd] + np.minimum((u * layout.count[nd]).astype(np.int64),
+                                                  layout.count[nd] - 1))
+    clear = _clear_rays(tracer, pos[sample].astype(np.float32), nrm[sample].astype(np.float32), target[lpos],
+                        is_dir[lpos], eps, 1 << 20)
+    false_pair = np.bincount(r_pair[clear], minlength=n) > 0
+    return dict(checked=int(n), false=int(false_pair.sum()), rate=float(false_pair.mean()) if n else 0.0,
+                rays=int(r_pair.size), clear_rays=int(clear.sum()))
+
+
+def _main():  # pragma: no cover - measurement script
+    import argparse
+
+    from .lightcuts import LightForest
+    from .raytrace import Tracer
+    from . import objscene, testscenes
+
+    ap = argparse.ArgumentParser(description="visibility-grid preprocess: times and invisible fractions")
+    ap.add_argument("--max-depth", type=int, nargs="*", default=[DEFAULT_PARAMS["max_depth"]])
+    ap.add_argument("--max-cells", type=int, default=DEFAULT_PARAMS["max_cells"])
+    ap.add_argument("--points", type=int, default=DEFAULT_PARAMS["points_per_cell"])
+    ap.add_argument("--lights", type=int, default=DEFAULT_PARAMS["lights_per_node"])
+    ap.add_argument("--check", type=int, default=4000, help="marked pairs to verify (0: none)")
+    ap.add_argument("--scenes", nargs="*", default=["partition", "room", "conference"])
+    args = ap.parse_args()
+    makers = {
+        "partition": ("partition_room(2000)", lambda: testscenes.partition_room(2000)),
+        "room": ("room_with_point_lights(1000)", lambda: testscenes.room_with_point_lights(1000)),
+        "conference": ("conference_scene(n_lights=4000)", lambda: objscene.conference_scene(n_lights=4000)),
+    }
+    for name in args.scenes:
+        label, make = makers[name]
+        scene = make()
+        forest = LightForest.build(scene)
+        tracer = Tracer(scene.tri_vertices)
+        for depth in args.max_depth:
+            grid = VisibilityGrid.build(scene, forest, tracer, max_depth=depth, max_cells=args.max_cells,
+                                        points_per_cell=args.points, lights_per_node=args.lights)
+            s = grid.stats
+            line = (f"{label}: depth {depth} res {tuple(int(r) for r in grid.resolution)} "
+                    f"cells {s['cells']} tested {s['tested_nodes']} | {s['seconds']:.2f} s "
+                    f"({s['sample_seconds']:.2f} s samples) {s['rays'] / 1e6:.2f} Mrays | invisible "
+                    f"{s['invisible_fraction']:.1%} of {s['pairs']} pairs")
+            if args.check:
+                chk = false_invisible_rate(grid, scene, forest, tracer, n_pairs=args.check)
+                line += f" | false-invisible {chk['false']}/{chk['checked']} = {chk['rate']:.3%}"
+            print(line, flush=True)
+        tracer.close()
+
+
+if __name__ == "__main__":  # pragma: no cover
+    _main()
