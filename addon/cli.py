@@ -14,6 +14,8 @@ import os
 import sys
 import time
 
+from .passes import EXTRA_PASSES
+
 ENGINE = "LIGHTCUTS"
 
 
@@ -50,6 +52,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--threads", type=int, help="render threads (0 = all cores)")
     p.add_argument("--resolution-percentage", type=int, help="override the resolution percentage")
     p.add_argument("--phases", action="store_true", help="also print the time of every phase")
+    p.add_argument("--block-cuts", choices=("on", "off"),
+                   help="coherent block cuts (seed sec. 3.2; default: the file's, on)")
     return p
 
 
@@ -136,12 +140,13 @@ def render_frames(args) -> int:
         props.spp = args.spp
     if args.threads is not None:
         props.threads = args.threads
+    if args.block_cuts is not None:
+        props.use_block_cuts = args.block_cuts == "on"
     if args.resolution_percentage is not None:
         scene.render.resolution_percentage = args.resolution_percentage
     for view_layer in scene.view_layers:  # all passes into the EXR
-        for prop in ("use_pass_cut_size", "use_pass_shadow_rays", "use_pass_error_bound",
-                     "use_pass_direct"):
-            setattr(view_layer.lightcuts, prop, True)
+        for pdef in EXTRA_PASSES:
+            setattr(view_layer.lightcuts, pdef.prop, True)
     _set_exr(scene)
 
     try:

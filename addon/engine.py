@@ -27,7 +27,8 @@ def make_settings(props):
     return RenderSettings(
         error=float(props.error), max_cut=int(props.max_cut), spp=int(props.spp),
         tile_size=int(props.tile_size), threads=int(props.threads) or None,
-        seed=int(props.seed))
+        seed=int(props.seed), block_cuts=bool(props.use_block_cuts),
+        block_size=int(props.block_size), block_split_cut=int(props.block_split_cut))
 
 
 class LightcutsRenderEngine(bpy.types.RenderEngine):

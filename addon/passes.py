@@ -32,6 +32,8 @@ EXTRA_PASSES = (
             "Sum of the cut's error bounds relative to the pixel's estimate"),
     PassDef("Direct", "use_pass_direct", 3, "RGB", 'COLOR', "radiance",
             "Direct light (radiance, RGB)"),
+    PassDef("Block Size", "use_pass_block_size", 1, "X", 'VALUE', "block_size",
+            "Side in pixels of the block whose cut each pixel used (1 = its own cut)"),
 )
 
 

@@ -1,7 +1,7 @@
 """Scene and view layer settings: ``scene.lightcuts``, ``view_layer.lightcuts``."""
 
 import bpy
-from bpy.props import BoolProperty, FloatProperty, IntProperty, PointerProperty
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty
 
 from .passes import EXTRA_PASSES
 
@@ -46,6 +46,22 @@ class LightcutsRenderSettings(bpy.types.PropertyGroup):
         name="Threads",
         description="Render threads (0 = all cores)",
         default=0, min=0, soft_max=64)
+    # The seed's extensions (De Bodt & Dutre 2008, sec. 3).
+    use_block_cuts: BoolProperty(
+        name="Coherent Block Cuts",
+        description="One cut per block of pixels, its error bounded for the whole block at "
+                    "once; a block that is no longer coherent splits in 4 (every pixel still "
+                    "shades every node of its cut with its own shadow rays)",
+        default=True)
+    block_size: EnumProperty(
+        name="Block Size",
+        description="Side of the largest block, in pixels",
+        items=[(str(n), f"{n} px", f"{n} x {n} pixels") for n in (2, 4, 8, 16, 32)],
+        default="8")
+    block_split_cut: IntProperty(
+        name="Split at Cut",
+        description="A block still refining with this many nodes in its cut splits in 4",
+        default=128, min=1, soft_max=1000)
 
     @classmethod
     def register(cls):

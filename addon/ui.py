@@ -43,6 +43,12 @@ class LIGHTCUTS_RENDER_PT_settings(LightcutsPanel, bpy.types.Panel):
         col = layout.column(align=True)
         col.prop(settings, "tile_size")
         col.prop(settings, "threads")
+        col = layout.column(heading="Extensions", align=True)
+        col.prop(settings, "use_block_cuts")
+        sub = col.column(align=True)
+        sub.active = settings.use_block_cuts
+        sub.prop(settings, "block_size")
+        sub.prop(settings, "block_split_cut")
 
 
 class LIGHTCUTS_VIEWLAYER_PT_passes(LightcutsPanel, bpy.types.Panel):

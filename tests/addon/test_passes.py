@@ -43,9 +43,9 @@ def rendered_exr(empty_scene, tmp_path):
     basic_scene(scene)
     add_point_light(scene, location=(-2, -1, 3), energy=500, name="Light2")
     vl = scene.view_layers[0].lightcuts
-    for prop in ("use_pass_cut_size", "use_pass_shadow_rays", "use_pass_error_bound",
-                 "use_pass_direct"):
-        setattr(vl, prop, True)
+    from lightcuts_addon.passes import EXTRA_PASSES
+    for pdef in EXTRA_PASSES:
+        setattr(vl, pdef.prop, True)
     settings = scene.render.image_settings
     settings.media_type = 'MULTI_LAYER_IMAGE'
     settings.file_format = 'OPEN_EXR_MULTILAYER'
@@ -78,6 +78,8 @@ def test_cut_size_in_exr_equals_core_statistic(rendered_exr):
         np.testing.assert_allclose(find(channels, "Direct", c), core.radiance[..., i],
                                    rtol=1e-5, atol=1e-6)
     np.testing.assert_allclose(find(channels, "Combined", "A"), core.alpha)
+    np.testing.assert_array_equal(find(channels, "Block Size", "X"), core.block_size)
+    assert core.block_size.max() >= 1
 
 
 def test_stats_line_and_record(rendered_exr):
@@ -95,5 +97,5 @@ def test_render_layers_node_outputs(rendered_exr):
     rl = ng.nodes.new('CompositorNodeRLayers')
     rl.scene = scene
     outputs = {s.name: s for s in rl.outputs if s.enabled}
-    for name in ("Image", "Cut Size", "Shadow Rays", "Error Bound", "Direct"):
+    for name in ("Image", "Cut Size", "Shadow Rays", "Error Bound", "Direct", "Block Size"):
         assert name in outputs, sorted(outputs)
