@@ -1,0 +1,489 @@
+"""Shaft culling against a bounding-volume hierarchy over the triangles.
+
+Haines & Wallace 1991, "Shaft culling for efficient ray-cast radiosity": the
+shaft between a shading point and a light-tree node's box is the convex hull
+
+    H = conv({a} u B),   a the apex (S,3), B = [box_min, box_max]
+
+and the node is certainly fully visible from a when no triangle meets H.
+``shafts_empty`` answers that question for S shafts at once, conservatively:
+True only when no triangle can touch H; False may be returned for an empty
+shaft (the test is a subset of the separating-axis test).
+
+The hull H (a a point, B a box; Haines & Wallace sec. 3):
+    H = AABB(a, B)  n  { x : n_e . x <= d_e  for the silhouette edges e }
+the box faces facing away from a are faces of the shaft's AABB, the other
+faces of H are the triangles (a, e) over the box's silhouette edges e as seen
+from a: an edge is on the silhouette when exactly one of its two faces faces
+a (face k- faces a iff a_k < lo_k, face k+ iff a_k > hi_k). A box has at most
+6 silhouette edges; a inside the box (no face faces a) leaves H = B. The
+plane of edge e (direction the axis e_j, a point P on it) has normal
+n_e = e_j x (P - a), oriented into the edge's outward quadrant
+(sign_k e_k + sign_l e_l), and offset d_e = max over the 9 vertices of H of
+n_e . p: with d_e taken as that maximum the half-space contains H for *any*
+rounded n_e, so rounding in the plane construction costs tightness only.
+
+Separating axes tested (a subset of the full SAT set, hence conservative):
+    BVH node box  : the 3 axes of the shaft's AABB, the <= 6 shaft planes.
+    triangle      : the 3 AABB axes, the shaft planes, the triangle's normal
+                    m (H projects to [min(m.a, m.c - |m|.h), max(...)], c, h
+                    the box's centre and half extent).
+An axis separates only with a gap larger than tol (below), so triangles the
+shaft merely grazes count as intersecting.
+
+Floating point (float32 throughout): every projection is a dot product of
+unit-length (+-u) vectors with coordinates bounded by M (the largest absolute
+coordinate of the scene and of the shaft); each is off by at most ~6 u M
+(u = 2^-24), box centre/extent rounding adds ~4 u M. A gap counts only if it
+exceeds
+
+    tol = eps + TOL_REL * M,   TOL_REL = 4e-6 (~ 67 u),
+
+which covers all these roundings with a wide margin. ``eps`` defaults to
+EPS_REL (1e-6) times the scene's diagonal.
+
+The shading point's own surface. The apex a given by the caller should be
+the shading point moved off its surface, exactly as the shadow rays start:
+    a = x + geo_normal * offset,  offset = shadow.shadow_offset(scene)
+(1e-4 of the scene diagonal, about 100x the default eps + tol). Nothing is
+ignored: the surface x lies on is then a plane at distance ``offset`` below
+a, which the triangle-normal axis separates from every shaft to a box lying
+above that plane (by more than tol); a box reaching down to the surface's
+plane gives a non-empty shaft, which is conservative (and such a node has a
+receiver-cosine lower bound of 0 anyway). An "ignore triangles near the
+apex" rule was rejected: it is not conservative for a small triangle next to
+x that does block, and useless for the large triangles x usually lies on
+(their vertices are far from x).
+Shadow rays (shadow.shadowed_mg) run from a towards the light and stop
+2 * offset short of the light's distance from x; each such segment lies
+within 3 * offset of H. A caller that wants the shaft test to cover those
+rays exactly (geometry within 3 * offset of a light) passes the node box
+inflated by 3 * offset; geometry that close to a light is rare.
+
+BVH (``TriangleBVH``): triangles sorted by the Morton code of their
+centroids, LEAF_SIZE (4) consecutive triangles per leaf (the last leaf padded
+with copies of its last triangle: a copy changes no answer), inner levels of
+BRANCH (4) consecutive nodes built bottom-up, one numpy pass per level. The
+tree is complete and implicit: the children of node i of level l + 1 are
+nodes 4 i .. 4 i + 3 of level l (the last parent's missing children are empty
+boxes, lo = +inf, hi = -inf, which no AABB test passes).
+
+Traversal: batched depth-first. A stack holds chunks of (shaft, node) pairs
+of one level; the chunk on top (at most BATCH pairs) is tested against the
+node's 4 children at once, surviving pairs are pushed as the next chunk, and
+at level 0 the leaves' triangles are tested. A shaft that has met a triangle
+is non-empty: its pairs are dropped when their chunks come up (early out).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+LEAF_SIZE = 4           # triangles per leaf
+BRANCH = 4              # children per inner node
+BATCH = 8192            # (shaft, node) pairs per traversal step
+TOL_REL = np.float32(4e-6)
+EPS_REL = 1e-6
+N_PLANES = 6            # silhouette planes of a point-box hull (<= 6)
+
+_F32 = np.float32
+
+# the 12 box edges: (axis j of the edge, the other axes k < l, sides sk, sl)
+_EDGES = [(j, k, l, sk, sl)
+          for j, (k, l) in ((0, (1, 2)), (1, (0, 2)), (2, (0, 1)))
+          for sk in (0, 1) for sl in (0, 1)]
+
+
+# ---------------------------------------------------------------------------
+# BVH
+
+
+def _morton3_30(p: np.ndarray) -> np.ndarray:
+    """30-bit Morton codes (N,) uint32 of points (N,3) (10 bits per axis over
+    their bounding box)."""
+    lo = p.min(0)
+    ext = np.maximum(p.max(0) - lo, 1e-30)
+    q = np.clip(((p - lo) / ext * 1023.0).astype(np.int64), 0, 1023).astype(np.uint32)
+
+    def spread(v):
+        # 10 bits -> every third bit (Karras 2012, "Maximizing parallelism")
+        v = (v * np.uint32(0x00010001)) & np.uint32(0xFF0000FF)
+        v = (v * np.uint32(0x00000101)) & np.uint32(0x0F00F00F)
+        v = (v * np.uint32(0x00000011)) & np.uint32(0xC30C30C3)
+        v = (v * np.uint32(0x00000005)) & np.uint32(0x49249249)
+        return v
+
+    return (spread(q[:, 0]) << np.uint32(2)) | (spread(q[:, 1]) << np.uint32(1)) | spread(q[:, 2])
+
+
+def _triangle_records(v: np.ndarray) -> np.ndarray:
+    """(20, T) float32 records of triangles v (T,3,3) (TriangleBVH.tri)."""
+    data = np.empty((20, v.shape[0]), np.float32)
+    data[0:9] = v.reshape(-1, 9).T
+    m = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]).astype(np.float64)
+    length = np.linalg.norm(m, axis=1)
+    # a degenerate triangle gets m = 0: its plane axis never separates
+    m = np.where(length[:, None] > 0, m / np.maximum(length, 1e-300)[:, None], 0)
+    m = m.astype(np.float32)
+    data[9:12] = m.T
+    proj = np.einsum("tk,tik->ti", m, v)                          # float32 m . v_i
+    data[12] = proj.min(1)
+    data[13] = proj.max(1)
+    data[14:17] = v.min(axis=1).T
+    data[17:20] = v.max(axis=1).T
+    return np.ascontiguousarray(data)
+
+
+class TriangleBVH:
+    """Implicit 4-ary BVH over triangles.
+
+    tri_vertices (T,3,3) float32 world-space corners.
+
+    Attributes:
+    n_triangles      T.
+    tri_index (T',) int64: original triangle index of every sorted slot
+                     (T' = n_leaves * LEAF_SIZE, padded with repeats).
+    tri (20, T') float32: per slot, rows 0-8 the vertices v0x v0y v0z v1x ..
+                     v2z, 9-11 the unit normal m, 12-13 the interval
+                     [min, max] of m . v_i, 14-16 the AABB min, 17-19 max.
+    level_lo, level_hi: lists (level 0 = leaves .. top = root) of (3, n_l)
+                     float32 node boxes; levels below the top are padded to
+                     BRANCH * n_{l+1} nodes with empty boxes.
+    scene_abs        largest absolute coordinate (for the rounding tolerance).
+    diagonal         diagonal of the scene's bounding box.
+    """
+
+    def __init__(self, tri_vertices: np.ndarray):
+        tri = np.ascontiguousarray(tri_vertices, dtype=np.float32)
+        if tri.ndim != 3 or tri.shape[1:] != (3, 3):
+            raise ValueError(f"TriangleBVH: tri_vertices must be (T,3,3), got {tri.shape}")
+        if not np.all(np.isfinite(tri)):
+            raise ValueError("TriangleBVH: non-finite vertex")
+        t = tri.shape[0]
+        self.n_triangles = t
+        if t == 0:
+            self.tri_index = np.zeros(0, np.int64)
+            self.tri = np.zeros((20, 0), np.float32)
+            self.level_lo, self.level_hi = [], []
+            self.scene_abs = 0.0
+            self.diagonal = 0.0
+            return
+        self.scene_abs = float(np.abs(tri).max())
+        self.diagonal = float(np.linalg.norm(tri.reshape(-1, 3).max(0).astype(np.float64)
+                                             - tri.reshape(-1, 3).min(0)))
+        order = np.argsort(_morton3_30(tri.mean(axis=1, dtype=np.float64)), kind="stable")
+        n_leaves = -(-t // LEAF_SIZE)
+        slots = np.minimum(np.arange(n_leaves * LEAF_SIZE), t - 1)
+        self.tri_index = order[slots]
+        v = tri[self.tri_index]                                    # (T',3,3)
+        self.tri = _triangle_records(v)
+
+        # leaves: boxes of LEAF_SIZE slots; inner levels: BRANCH children
+        lo = v.reshape(n_leaves, LEAF_SIZE * 3, 3).min(axis=1)
+        hi = v.reshape(n_leaves, LEAF_SIZE * 3, 3).max(axis=1)
+        levels_lo, levels_hi = [], []
+        while True:
+            n = lo.shape[0]
+            if n == 1:
+                levels_lo.append(np.ascontiguousarray(lo.T))
+                levels_hi.append(np.ascontiguousarray(hi.T))
+                break
+            n_up = -(-n // BRANCH)
+            pad = n_up * BRANCH - n
+            if pad:
+                lo = np.concatenate([lo, np.full((pad, 3), np.inf, np.float32)])
+                hi = np.concatenate([hi, np.full((pad, 3), -np.inf, np.float32)])
+            levels_lo.append(np.ascontiguousarray(lo.T))
+            levels_hi.append(np.ascontiguousarray(hi.T))
+            lo = lo.reshape(n_up, BRANCH, 3).min(axis=1)
+            hi = hi.reshape(n_up, BRANCH, 3).max(axis=1)
+        self.level_lo, self.level_hi = levels_lo, levels_hi
+
+    @property
+    def depth(self) -> int:
+        """Number of levels (1 for a single leaf, 0 when empty)."""
+        return len(self.level_lo)
+
+
+# ---------------------------------------------------------------------------
+# shafts
+
+
+class _Shafts:
+    """Per-shaft data, (S, F) float32 rows gathered per pair:
+    columns 0-2 AABB lo, 3-5 AABB hi, 6-29 planes (n_x, n_y, n_z, d) x 6,
+    30-32 apex, 33-35 box centre, 36-38 box half extent, 39 tol."""
+
+    F = 40
+
+    def __init__(self, apex, box_min, box_max, eps, scene_abs):
+        a = np.ascontiguousarray(apex, dtype=np.float32).reshape(-1, 3)
+        lo = np.ascontiguousarray(box_min, dtype=np.float32).reshape(-1, 3)
+        hi = np.ascontiguousarray(box_max, dtype=np.float32).reshape(-1, 3)
+        if not (a.shape == lo.shape == hi.shape):
+            raise ValueError("shafts: apex, box_min, box_max must all be (S,3)")
+        s = a.shape[0]
+        rows = np.zeros((s, self.F), np.float32)
+        rows[:, 0:3] = np.minimum(lo, a)
+        rows[:, 3:6] = np.maximum(hi, a)
+        rows[:, 30:33] = a
+        rows[:, 33:36] = (lo + hi) * _F32(0.5)
+        rows[:, 36:39] = (hi - lo) * _F32(0.5)
+        mag = np.maximum(np.abs(rows[:, 0:6]).max(axis=1), _F32(scene_abs))
+        rows[:, 39] = _F32(eps) + TOL_REL * mag
+        planes = self._planes(a, lo, hi)
+        rows[:, 6:30] = planes.reshape(s, 24)
+        self.rows = rows
+        self.n = s
+
+    @staticmethod
+    def _planes(a, lo, hi):
+        """(S, 6, 4) silhouette planes (n, d), null planes (0, 0) padding."""
+        s = a.shape[0]
+        front = (a < lo, a > hi)                 # face k- / k+ faces the apex
+        normals = np.zeros((s, 12, 3), np.float32)
+        sil = np.zeros((s, 12), bool)
+        sides = (lo, hi)
+        for e, (j, k, l, sk, sl) in enumerate(_EDGES):
+            sil[:, e] = front[sk][:, k] ^ front[sl][:, l]
+            # w = P - a, P on the edge (P_j is irrelevant: n is perpendicular to e_j)
+            wk = sides[sk][:, k] - a[:, k]
+            wl = sides[sl][:, l] - a[:, l]
+            # n = e_j x w has components only along e_k, e_l: for the
+            # right-handed triple (j, k, l) or (j, l, k) the sign alternates.
+            # e_j x (wk e_k + wl e_l) = wk (e_j x e_k) + wl (e_j x e_l)
+            sgn = 1.0 if (k - j) % 3 == 1 else -1.0     # e_j x e_k = sgn e_l, e_j x e_l = -sgn e_k
+            nk = -sgn * wl
+            nl = sgn * wk
+            # orient into the edge's outward quadrant o = sign_k e_k + sign_l e_l
+            ok = 1.0 if sk else -1.0
+            ol = 1.0 if sl else -1.0
+            flip = np.where(nk * ok + nl * ol < 0, -1.0, 1.0).astype(np.float32)
+            normals[:, e, k] = nk * flip
+            normals[:, e, l] = nl * flip
+        length = np.sqrt(np.einsum("sek,sek->se", normals, normals))
+        sil &= length > 0
+        normals /= np.where(sil, length, 1)[:, :, None]
+        normals[~sil] = 0
+        # keep the (<= 6) silhouette planes first
+        pick = np.argsort(~sil, axis=1, kind="stable")[:, :N_PLANES]
+        n6 = np.take_along_axis(normals, pick[:, :, None], axis=1)      # (S,6,3)
+        # d = max over the 9 vertices of the hull of n . p (contains H for any n)
+        d = np.einsum("sek,sk->se", n6, a)
+        for c in range(8):
+            corner = np.where([(c >> 0) & 1, (c >> 1) & 1, (c >> 2) & 1], hi, lo)
+            np.maximum(d, np.einsum("sek,sk->se", n6, corner), out=d)
+        out = np.empty((s, N_PLANES, 4), np.float32)
+        out[:, :, 0:3] = n6
+        out[:, :, 3] = d
+        return out
+
+
+def _nodes_culled(sr, clo, chi):
+    """Shaft rows sr (P,F) vs node boxes clo, chi (3 arrays (P,B) each) ->
+    (P,B) bool: the box certainly misses the shaft."""
+    tol = sr[:, 39:40]
+    out = None
+    for k in range(3):
+        # AABB axes: disjoint if node_lo > shaft_hi + tol or node_hi < shaft_lo - tol
+        c = clo[k] > sr[:, 3 + k:4 + k] + tol
+        c |= chi[k] < sr[:, k:k + 1] - tol
+        out = c if out is None else (out | c)
+    for p in range(N_PLANES):
+        base = 6 + 4 * p
+        # min over the box of n . x = sum_k min(n_k lo_k, n_k hi_k)
+        acc = None
+        for k in range(3):
+            nk = sr[:, base + k:base + k + 1]
+            t = np.minimum(nk * clo[k], nk * chi[k])
+            acc = t if acc is None else (acc + t)
+        out |= acc > sr[:, base + 3:base + 4] + tol
+    return out
+
+
+def _triangles_separated(sr, tv):
+    """Shaft rows sr (P,F) vs triangles tv (20, P) (BVH.tri layout, one per
+    row of sr) -> (P,) bool: the triangle certainly misses the shaft."""
+    tol = sr[:, 39]
+    sep = None
+    for k in range(3):
+        c = tv[14 + k] > sr[:, 3 + k] + tol
+        c |= tv[17 + k] < sr[:, k] - tol
+        sep = c if sep is None else (sep | c)
+    live = np.flatnonzero(~sep)
+    if live.size == 0:
+        return sep
+    srl = sr[live]
+    tvl = tv[:, live]
+    toll = srl[:, 39]
+    sep_l = np.zeros(live.size, bool)
+    for p in range(N_PLANES):
+        base = 6 + 4 * p
+        n0, n1, n2, d = srl[:, base], srl[:, base + 1], srl[:, base + 2], srl[:, base + 3]
+        lim = d + toll
+        # every vertex beyond the plane
+        ok = n0 * tvl[0] + n1 * tvl[1] + n2 * tvl[2] > lim
+        ok &= n0 * tvl[3] + n1 * tvl[4] + n2 * tvl[5] > lim
+        ok &= n0 * tvl[6] + n1 * tvl[7] + n2 * tvl[8] > lim
+        sep_l |= ok
+    # the triangle's normal m: H projects to [min(m.a, m.c - |m|.h), max(...)]
+    m0, m1, m2 = tvl[9], tvl[10], tvl[11]
+    pa = m0 * srl[:, 30] + m1 * srl[:, 31] + m2 * srl[:, 32]
+    pc = m0 * srl[:, 33] + m1 * srl[:, 34] + m2 * srl[:, 35]
+    ph = np.abs(m0) * srl[:, 36] + np.abs(m1) * srl[:, 37] + np.abs(m2) * srl[:, 38]
+    hmin = np.minimum(pa, pc - ph)
+    hmax = np.maximum(pa, pc + ph)
+    sep_l |= tvl[12] > hmax + toll
+    sep_l |= tvl[13] < hmin - toll
+    sep[live] = sep_l
+    return sep
+
+
+def _default_eps(bvh_or_scale) -> float:
+    return EPS_REL * float(bvh_or_scale)
+
+
+def shafts_empty(bvh: TriangleBVH, apex, box_min, box_max, eps: float | None = None,
+                 stats: dict | None = None) -> np.ndarray:
+    """Conservative shaft emptiness test for S shafts.
+
+    bvh: TriangleBVH of the scene's triangles.
+    apex (S,3): the shafts' apexes, the shading points moved off their
+        surface along the geometric normal (x + geo_normal * offset, as the
+        shadow rays start; see the module docstring).
+    box_min, box_max (S,3): the boxes (light-tree node bounds).
+    eps: triangles within eps of the shaft count as intersecting; None =
+        EPS_REL * bvh.diagonal. The rounding tolerance TOL_REL * M is added.
+    stats: optional dict, receives "pairs_node" and "pairs_triangle" (pairs
+        tested).
+
+    Returns (S,) bool: True only if no triangle touches, crosses or lies in
+    conv({apex} u box) (within eps).
+    """
+    if eps is None:
+        eps = _default_eps(bvh.diagonal)
+    sh = _Shafts(apex, box_min, box_max, eps, bvh.scene_abs)
+    s = sh.n
+    empty = np.ones(s, bool)
+    if s == 0 or bvh.n_triangles == 0:
+        return empty
+    rows = sh.rows
+    top = bvh.depth - 1
+    n_node = 0
+    n_tri = 0
+    stack = [(top, np.arange(s, dtype=np.int64), np.zeros(s, np.int64))]
+    lanes_b = np.arange(BRANCH, dtype=np.int64)
+    lanes_l = np.arange(LEAF_SIZE, dtype=np.int64)
+    while stack:
+        level, si, ni = stack.pop()
+        if si.size > BATCH:
+            stack.append((level, si[BATCH:], ni[BATCH:]))
+            si, ni = si[:BATCH], ni[:BATCH]
+        live = empty[si]
+        if not live.all():
+            si, ni = si[live], ni[live]
+            if si.size == 0:
+                continue
+        sr = np.take(rows, si, axis=0)
+        if level == 0:
+            # leaf: its LEAF_SIZE triangle slots
+            slot = (ni[:, None] * LEAF_SIZE + lanes_l).ravel()
+            tv = np.take(bvh.tri, slot, axis=1)
+            srr = np.repeat(sr, LEAF_SIZE, axis=0)
+            n_tri += slot.size
+            hit = ~_triangles_separated(srr, tv)
+            if hit.any():
+                empty[np.repeat(si, LEAF_SIZE)[hit]] = False
+            continue
+        child = ni[:, None] * BRANCH + lanes_b                   # (P, BRANCH)
+        lo, hi = bvh.level_lo[level - 1], bvh.level_hi[level - 1]
+        clo = [np.take(lo[k], child) for k in range(3)]
+        chi = [np.take(hi[k], child) for k in range(3)]
+        n_node += child.size
+        with np.errstate(invalid="ignore"):
+            culled = _nodes_culled(sr, clo, chi)
+        pi, ci = np.nonzero(~culled)
+        if pi.size:
+            stack.append((level - 1, si[pi], child[pi, ci]))
+    if stats is not None:
+        stats["pairs_node"] = stats.get("pairs_node", 0) + n_node
+        stats["pairs_triangle"] = stats.get("pairs_triangle", 0) + n_tri
+    return empty
+
+
+def shaft_triangle_separated(apex, box_min, box_max, tri_vertices, eps: float = 0.0,
+                             scene_abs: float | None = None) -> np.ndarray:
+    """The leaf test of shafts_empty for R (shaft, triangle) pairs.
+
+    apex, box_min, box_max (R,3), tri_vertices (R,3,3); eps as in
+    shafts_empty (default 0: only the rounding tolerance); scene_abs the
+    coordinate magnitude used for the tolerance (None: of these triangles).
+    Returns (R,) bool: True only if the triangle certainly misses the hull.
+    """
+    tri = np.ascontiguousarray(tri_vertices, dtype=np.float32).reshape(-1, 3, 3)
+    if tri.shape[0] == 0:
+        return np.zeros(0, bool)
+    if scene_abs is None:
+        scene_abs = float(np.abs(tri).max())
+    data = _triangle_records(tri)
+    sh = _Shafts(apex, box_min, box_max, eps, scene_abs)
+    return _triangles_separated(sh.rows, data)
+
+
+# ---------------------------------------------------------------------------
+# benchmark: python -m lightcuts_core.shaft
+
+
+def _bench_shafts(scene, n_shafts, rng):
+    """Realistic shafts: apexes on random triangles (area weighted), offset
+    along the face normal towards the box; boxes = random light-tree nodes."""
+    from .lighttree import build_light_tree
+    from .shadow import shadow_offset
+
+    tri = scene.tri_vertices.astype(np.float64)
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    t = rng.choice(tri.shape[0], n_shafts, p=area / area.sum())
+    u, v = rng.random(n_shafts), rng.random(n_shafts)
+    flip = u + v > 1
+    u[flip], v[flip] = 1 - u[flip], 1 - v[flip]
+    x = tri[t, 0] + u[:, None] * (tri[t, 1] - tri[t, 0]) + v[:, None] * (tri[t, 2] - tri[t, 0])
+    n = np.cross(tri[t, 1] - tri[t, 0], tri[t, 2] - tri[t, 0])
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    kind = "omni" if scene.omni_position.shape[0] else "oriented"
+    pos = getattr(scene, f"{kind}_position")
+    tree = build_light_tree(kind, pos, getattr(scene, f"{kind}_intensity"),
+                            scene.oriented_normal if kind == "oriented" else None,
+                            scene_diagonal=scene.diagonal())
+    node = rng.integers(0, tree.node_bbox_min.shape[0], n_shafts)
+    bmin, bmax = tree.node_bbox_min[node], tree.node_bbox_max[node]
+    towards = np.sum(n * (0.5 * (bmin + bmax) - x), axis=1) < 0
+    n[towards] *= -1
+    apex = (x + n * shadow_offset(scene)).astype(np.float32)
+    return apex, bmin, bmax
+
+
+if __name__ == "__main__":
+    import time
+
+    from .objscene import conference_scene
+    from .testscenes import room_with_point_lights
+
+    rng = np.random.default_rng(0)
+    for name, make in (("conference", lambda: conference_scene(n_lights=4000)),
+                       ("room_with_point_lights", lambda: room_with_point_lights())):
+        scene = make()
+        t0 = time.perf_counter()
+        bvh = TriangleBVH(scene.tri_vertices)
+        t_build = time.perf_counter() - t0
+        n_shafts = 100_000
+        apex, bmin, bmax = _bench_shafts(scene, n_shafts, rng)
+        stats = {}
+        t0 = time.perf_counter()
+        empty = shafts_empty(bvh, apex, bmin, bmax, stats=stats)
+        dt = time.perf_counter() - t0
+        print(f"{name:24s} T={scene.tri_vertices.shape[0]:6d} build {t_build * 1e3:7.1f} ms  "
+              f"{n_shafts} shafts {dt:6.2f} s = {dt / n_shafts * 1e9:8.0f} ns/shaft  "
+              f"empty {empty.mean():.3f}  node pairs/shaft {stats['pairs_node'] / n_shafts:.1f}  "
+              f"tri pairs/shaft {stats['pairs_triangle'] / n_shafts:.1f}")

@@ -1,0 +1,267 @@
+"""Property tests of the conservative shaft test (lightcuts_core.shaft).
+
+The reference decides whether a triangle meets the shaft H = conv(apex, box)
+exactly (float64) by the separating-axis theorem for two convex polytopes,
+over a superset of the candidate axes: H is given by its 9 vertices (apex +
+8 box corners) and its faces / edges are not enumerated; instead
+
+    - the normals of every plane through 3 of the 9 vertices (84; they
+      include the normals of all faces of H),
+    - the triangle's normal,
+    - triangle edge x (difference of two hull vertices) (3 x 36; these
+      include all edge-edge cross products),
+    - in-plane axes for coplanar configurations: triangle normal x triangle
+      edge, triangle normal x hull difference, triple normal x triangle
+      edge.
+
+Two convex polytopes are disjoint iff some candidate axis separates their
+projections; extra axes are harmless (each tested axis is a genuine
+projection). Intersecting = no axis with a positive gap.
+"""
+
+import itertools
+
+import numpy as np
+import pytest
+
+from lightcuts_core import shaft
+from lightcuts_core.shaft import TriangleBVH, shaft_triangle_separated, shafts_empty
+
+_TRIPLES = np.array(list(itertools.combinations(range(9), 3)))      # (84,3)
+_PAIRS = np.array(list(itertools.combinations(range(9), 2)))        # (36,2)
+CASES = {"pairs": 0}
+
+
+def hull_vertices(apex, bmin, bmax):
+    """(R,9,3) float64: apex + 8 corners."""
+    a = apex.astype(np.float64)
+    lo, hi = bmin.astype(np.float64), bmax.astype(np.float64)
+    corners = [np.where([(c >> 0) & 1, (c >> 1) & 1, (c >> 2) & 1], hi, lo) for c in range(8)]
+    return np.stack([a] + corners, axis=1)
+
+
+def exact_gap(apex, bmin, bmax, tri, chunk=2000):
+    """(R,) float64: the largest separating gap over the candidate axes
+    (unit axes); <= 0 means the triangle meets the hull."""
+    out = np.empty(apex.shape[0])
+    for s in range(0, apex.shape[0], chunk):
+        e = slice(s, s + chunk)
+        h = hull_vertices(apex[e], bmin[e], bmax[e])                   # (r,9,3)
+        t = tri[e].astype(np.float64)                                 # (r,3,3)
+        te = t[:, [1, 2, 0]] - t                                      # (r,3,3) edges
+        tn = np.cross(te[:, 0], te[:, 1])[:, None]                    # (r,1,3)
+        hd = h[:, _PAIRS[:, 1]] - h[:, _PAIRS[:, 0]]                  # (r,36,3)
+        p0, p1, p2 = (h[:, _TRIPLES[:, i]] for i in range(3))
+        hn = np.cross(p1 - p0, p2 - p0)                               # (r,84,3)
+        axes = [hn, tn,
+                np.cross(te[:, :, None], hd[:, None]).reshape(-1, 108, 3),
+                np.cross(tn, te),
+                np.cross(tn, hd),
+                np.cross(hn[:, :, None], te[:, None]).reshape(-1, 252, 3)]
+        ax = np.concatenate(axes, axis=1)                             # (r,A,3)
+        length = np.linalg.norm(ax, axis=2)
+        scale = np.abs(h).max(axis=(1, 2)) + np.abs(t).max(axis=(1, 2))
+        valid = length > 1e-9 * scale[:, None] ** 2
+        ax = ax / np.where(valid, length, 1)[:, :, None]
+        ph = np.einsum("rak,rvk->rav", ax, h)
+        pt = np.einsum("rak,rvk->rav", ax, t)
+        gap = np.maximum(pt.min(2) - ph.max(2), ph.min(2) - pt.max(2))
+        gap[~valid] = -np.inf
+        out[e] = gap.max(1)
+    return out
+
+
+def random_shafts(rng, n):
+    """apex, bmin, bmax (n,3) float32: boxes of random size (some flat, some
+    points), apexes mostly outside, some inside or on a face plane."""
+    centre = rng.normal(size=(n, 3)) * 3
+    size = np.exp(rng.uniform(np.log(0.01), np.log(3), (n, 3)))
+    size[rng.random((n, 3)) < 0.1] = 0                       # flat boxes
+    size[rng.random(n) < 0.05] = 0                           # a single point
+    bmin = centre - 0.5 * size
+    bmax = centre + 0.5 * size
+    d = rng.normal(size=(n, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    apex = centre + d * np.exp(rng.uniform(np.log(0.1), np.log(20), n))[:, None]
+    mode = rng.random(n)
+    inside = mode < 0.05
+    apex[inside] = bmin[inside] + rng.random((int(inside.sum()), 3)) * size[inside]
+    on_face = (mode >= 0.05) & (mode < 0.1)                  # apex in a face's plane
+    k = rng.integers(0, 3, n)
+    rows = np.flatnonzero(on_face)
+    apex[rows, k[rows]] = bmin[rows, k[rows]]
+    return apex.astype(np.float32), bmin.astype(np.float32), bmax.astype(np.float32)
+
+
+def random_triangles(rng, apex, bmin, bmax, mode):
+    """(n,3,3) float32 triangles of one category relative to the shafts."""
+    n = apex.shape[0]
+    h = hull_vertices(apex, bmin, bmax)
+    scale = np.linalg.norm(bmax.astype(np.float64) - apex, axis=1)[:, None] + 0.1
+
+    def hull_point(k=1):
+        w = rng.exponential(size=(n, k, 9)) ** 3             # spread towards vertices
+        w /= w.sum(2, keepdims=True)
+        return np.einsum("nkv,nvc->nkc", w, h)
+
+    def rand_dir(k):
+        d = rng.normal(size=(n, k, 3))
+        return d / np.linalg.norm(d, axis=2, keepdims=True)
+
+    if mode == "inside":
+        t = hull_point(3)
+    elif mode == "crossing":
+        t = hull_point(3)
+        t[:, 1:] += rand_dir(2) * scale[:, None] * rng.uniform(0.2, 3, (n, 2, 1))
+    elif mode == "touching":
+        # a vertex (or an edge's midpoint) at a hull vertex or on a box face
+        v = h[np.arange(n), rng.integers(0, 9, n)]
+        on_face = rng.random(n) < 0.4
+        lo, hi = bmin.astype(np.float64), bmax.astype(np.float64)
+        f = lo + rng.random((n, 3)) * (hi - lo)
+        k = rng.integers(0, 3, n)
+        f[np.arange(n), k] = np.where(rng.random(n)[:, None] < 0.5, lo, hi)[np.arange(n), k]
+        v[on_face] = f[on_face]
+        d = rand_dir(2) * scale[:, None] * rng.uniform(0.05, 2, (n, 2, 1))
+        t = np.stack([v, v + d[:, 0], v + d[:, 1]], axis=1)
+        edge = rng.random(n) < 0.3                           # v is the midpoint of an edge
+        t[edge, 0] = v[edge] - d[edge, 0]
+    elif mode == "far":
+        c = apex + rand_dir(1)[:, 0] * scale * rng.uniform(1.5, 10, (n, 1))
+        t = c[:, None] + rand_dir(3) * scale[:, None] * rng.uniform(0.01, 1, (n, 3, 1))
+    elif mode == "near":
+        c = hull_point(1)[:, 0] + rand_dir(1)[:, 0] * scale * rng.uniform(0.05, 1, (n, 1))
+        t = c[:, None] + rand_dir(3) * scale[:, None] * rng.uniform(0.01, 0.5, (n, 3, 1))
+    elif mode == "enclosing":
+        # a large triangle whose plane passes through the hull
+        c = hull_point(1)[:, 0]
+        nrm = rand_dir(1)[:, 0]
+        u = np.cross(nrm, rand_dir(1)[:, 0])
+        u /= np.linalg.norm(u, axis=1, keepdims=True)
+        w = np.cross(nrm, u)
+        r = scale * 50
+        ang = np.array([0, 2 * np.pi / 3, 4 * np.pi / 3]) + rng.uniform(0, 1, (n, 1))
+        t = c[:, None] + r[:, None] * (np.cos(ang)[:, :, None] * u[:, None]
+                                       + np.sin(ang)[:, :, None] * w[:, None])
+    else:
+        raise ValueError(mode)
+    return t.astype(np.float32)
+
+
+MODES = ("inside", "crossing", "touching", "far", "near", "enclosing")
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_never_empty_when_a_triangle_meets_the_hull(mode):
+    rng = np.random.default_rng(10 + MODES.index(mode))
+    n = 5000
+    apex, bmin, bmax = random_shafts(rng, n)
+    tri = random_triangles(rng, apex, bmin, bmax, mode)
+    gap = exact_gap(apex, bmin, bmax, tri)
+    meets = gap <= 0
+    for eps in (0.0, 1e-4):
+        sep = shaft_triangle_separated(apex, bmin, bmax, tri, eps=eps)
+        bad = sep & meets
+        assert not bad.any(), (mode, eps, np.flatnonzero(bad)[:5], gap[bad][:5])
+    CASES["pairs"] += n
+    if mode in ("inside", "crossing", "enclosing"):
+        assert meets.mean() > 0.95, (mode, meets.mean())
+    if mode == "touching":
+        assert 0.2 < meets.mean(), meets.mean()
+    if mode in ("far", "near"):
+        # not trivially conservative: clearly separated triangles are culled
+        clear = gap > 0.02 * np.linalg.norm(bmax - apex, axis=1)
+        sep = shaft_triangle_separated(apex, bmin, bmax, tri)
+        assert clear.sum() > n // 4
+        assert sep[clear].mean() > 0.9, (mode, sep[clear].mean())
+
+
+def test_case_count():
+    # runs after the property tests in file order
+    assert CASES["pairs"] >= 20_000, CASES
+
+
+def random_scene(rng, n_tri):
+    """Small triangles scattered in a 10 m cube plus a few large ones."""
+    c = rng.uniform(-5, 5, (n_tri, 1, 3))
+    size = np.exp(rng.uniform(np.log(0.05), np.log(1.5), (n_tri, 1, 1)))
+    t = c + rng.normal(size=(n_tri, 3, 3)) * size
+    big = rng.random(n_tri) < 0.02
+    t[big] = rng.uniform(-8, 8, (int(big.sum()), 3, 3))
+    return t.astype(np.float32)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_bvh_equals_brute_force(seed):
+    rng = np.random.default_rng(50 + seed)
+    tri = random_scene(rng, 300 + 200 * seed)
+    bvh = TriangleBVH(tri)
+    n = 800
+    apex = rng.uniform(-6, 6, (n, 3)).astype(np.float32)
+    c = rng.uniform(-6, 6, (n, 3))
+    half = np.exp(rng.uniform(np.log(0.01), np.log(1.0), (n, 3)))
+    half[rng.random((n, 3)) < 0.1] = 0
+    bmin, bmax = (c - half).astype(np.float32), (c + half).astype(np.float32)
+    # short shafts too, so that some are empty
+    short = rng.random(n) < 0.5
+    apex[short] = (c[short] + rng.normal(size=(int(short.sum()), 3)) * 0.5).astype(np.float32)
+    empty = shafts_empty(bvh, apex, bmin, bmax)
+    eps = shaft.EPS_REL * bvh.diagonal
+    t = tri.shape[0]
+    # brute force: the leaf test of every (shaft, triangle) pair
+    rows = shaft._Shafts(apex, bmin, bmax, eps, bvh.scene_abs).rows
+    rec = shaft._triangle_records(tri)
+    sep = np.concatenate([shaft._triangles_separated(np.repeat(rows[a:a + 100], t, axis=0),
+                                                     np.tile(rec, (1, rows[a:a + 100].shape[0])))
+                          for a in range(0, n, 100)])
+    brute = sep.reshape(n, t).all(axis=1)
+    np.testing.assert_array_equal(empty, brute)
+    assert 0.1 < empty.mean() < 0.9, empty.mean()
+    # and against the exact reference on the shafts reported empty
+    e = np.flatnonzero(empty)[:12]
+    si, ti = np.repeat(e, t), np.tile(np.arange(t), e.size)
+    gap = exact_gap(apex[si], bmin[si], bmax[si], tri[ti])
+    assert np.all(gap > 0)
+
+
+def test_apex_inside_box_and_degenerate_inputs():
+    rng = np.random.default_rng(3)
+    tri = random_scene(rng, 200)
+    bvh = TriangleBVH(tri)
+    # apex inside: the shaft is the box
+    lo = np.float32([[20, 20, 20]])
+    hi = np.float32([[21, 21, 21]])
+    assert shafts_empty(bvh, np.float32([[20.5, 20.5, 20.5]]), lo, hi).all()
+    t = np.float32([[[20.4, 20.4, 20.4], [20.6, 20.4, 20.4], [20.4, 20.6, 20.4]]])
+    b2 = TriangleBVH(np.concatenate([tri, t]))
+    assert not shafts_empty(b2, np.float32([[20.5, 20.5, 20.5]]), lo, hi).any()
+    # no shafts, no triangles, a single triangle
+    z = np.zeros((0, 3), np.float32)
+    assert shafts_empty(bvh, z, z, z).shape == (0,)
+    assert shafts_empty(TriangleBVH(np.zeros((0, 3, 3), np.float32)), lo, lo, hi).all()
+    one = TriangleBVH(t)
+    assert not shafts_empty(one, np.float32([[20.5, 20.5, 19]]), lo, hi).any()
+    assert shafts_empty(one, np.float32([[25, 25, 25]]), lo + 2, hi + 2).all()
+
+
+def test_own_surface_with_offset_apex():
+    # a floor made of two large triangles; shading points on it, apex offset
+    # along the normal by 1e-4 of the scene size: lights above are visible,
+    # a box reaching down to the floor is not proven visible
+    floor = np.float32([[[-10, -10, 0], [10, -10, 0], [10, 10, 0]],
+                        [[-10, -10, 0], [10, 10, 0], [-10, 10, 0]]])
+    bvh = TriangleBVH(floor)
+    rng = np.random.default_rng(4)
+    n = 2000
+    x = np.zeros((n, 3), np.float32)
+    x[:, :2] = rng.uniform(-9, 9, (n, 2))
+    apex = x + np.float32([0, 0, 1]) * np.float32(1e-4 * 28)
+    c = rng.uniform(-9, 9, (n, 3)).astype(np.float32)
+    c[:, 2] = rng.uniform(0.05, 3, n)
+    half = rng.uniform(0, 0.04, (n, 3)).astype(np.float32)
+    assert shafts_empty(bvh, apex, c - half, c + half).all()
+    lo = c - half
+    lo[:, 2] = 0
+    assert not shafts_empty(bvh, apex, lo, c + half).any()
+    # without the offset the point's own triangle touches the apex
+    assert not shafts_empty(bvh, x, c - half, c + half).any()
