@@ -24,7 +24,8 @@ from __future__ import annotations
 import numpy as np
 
 from .bounds import BOUND_INFLATE, BOX_MARGIN, emitter_cos_ub
-from .lightcuts import KINDS, LUM, CutResult, LightForest, _gather_kind, _limit_to_budget
+from .lightcuts import (KINDS, LUM, CutResult, LightForest, _error_bounds, _gather_kind, _limit_to_budget,
+                        apply_invisibility)
 from .shadow import shadow_offset
 from .timing import PhaseTimer
 
@@ -68,8 +69,9 @@ class _Groups:
     code (Morton prefix), the block's position box, normal cone, mirror cone,
     max diffuse/specular albedo, and the glossy exponent range."""
 
-    def __init__(self, points, morton):
+    def __init__(self, points, morton, point_cell=None):
         self.points = points
+        self.point_cell = point_cell
         self.morton = morton
         self.start = np.zeros(0, np.int64)
         self.end = np.zeros(0, np.int64)
@@ -109,6 +111,11 @@ class _Groups:
         g["n_min"] = np.minimum.reduceat(np.where(glossy, expo, np.inf), run).astype(np.float32)
         g["n_max"] = np.maximum.reduceat(np.where(glossy, expo, 0), run).astype(np.float32)
         g["n_min"] = np.where(np.isinf(g["n_min"]), 0, g["n_min"]).astype(np.float32)
+        if self.point_cell is not None:
+            # A block uses the visibility grid only if it lies in one cell.
+            cell = self.point_cell[idx]
+            lo, hi = np.minimum.reduceat(cell, run), np.maximum.reduceat(cell, run)
+            g["cell"] = np.where(lo == hi, lo, -1).astype(np.int32)
         for key, value in g.items():
             self.geom[key] = np.concatenate([self.geom[key], value]) if key in self.geom else value
 
@@ -159,11 +166,22 @@ def group_upper_bound_mg(kind, geom, g, bbox_min, bbox_max, cone_axis=None, cone
     return out
 
 
-def _group_errors(forest: LightForest, groups: _Groups, g, nodes, timer):
-    """Luminance error bound (E,) of each (block, node); 0 at leaves."""
+def _group_errors(forest: LightForest, groups: _Groups, g, nodes, timer, visibility=None):
+    """Luminance error bound (E,) of each (block, node); 0 at leaves, and 0
+    for nodes the visibility grid knows are invisible from the block."""
     err = np.zeros(g.size, np.float32)
+    single = (groups.end - groups.start)[g] == 1
+    if single.any():
+        # A block of one point: the point's own bound (bounds.error_bound).
+        one = np.flatnonzero(single)
+        err[one] = _error_bounds(forest, groups.points, groups.start[g[one]].astype(np.int32),
+                                 nodes[one], timer)
+        if one.size == g.size:
+            if visibility is not None:
+                apply_invisibility(err, visibility, groups.geom["cell"][g], nodes)
+            return err
     with timer("cut_selection"):
-        inner = np.flatnonzero(~forest.leaf[nodes])
+        inner = np.flatnonzero(~forest.leaf[nodes] & ~single)
         kinds = forest.kind[nodes[inner]]
         for k, kind in enumerate(KINDS):
             sel = inner[kinds == k]
@@ -175,7 +193,55 @@ def _group_errors(forest: LightForest, groups: _Groups, g, nodes, timer):
             with np.errstate(invalid="ignore"):
                 e = (ub * forest.intensity[nd]) @ LUM
             err[sel] = np.where(np.isnan(e), np.inf, e)
+        if visibility is not None:
+            apply_invisibility(err, visibility, groups.geom["cell"][g], nodes)
     return err
+
+
+class _ParkedBlocks:
+    """Block cut nodes that met the criterion when last checked: entries
+    (g, node, err, off) kept as chunks, joined only when entries must be
+    removed; count (G,) per block is kept up to date."""
+
+    def __init__(self):
+        self.chunks = []
+        self.count = np.zeros(0, np.int64)
+
+    def _counts(self, g, sign):
+        n = int(g.max()) + 1 if g.size else 0
+        if n > self.count.size:
+            self.count = np.r_[self.count, np.zeros(n - self.count.size, np.int64)]
+        if g.size:
+            self.count[:n] += sign * np.bincount(g, minlength=n)
+
+    def counts(self, n_groups):
+        if n_groups > self.count.size:
+            self.count = np.r_[self.count, np.zeros(n_groups - self.count.size, np.int64)]
+        return self.count[:n_groups]
+
+    def add(self, g, node, err, off):
+        if g.size:
+            self.chunks.append((g, node, err, off))
+            self._counts(g, 1)
+
+    def arrays(self):
+        if not self.chunks:
+            return (np.zeros(0, np.int64), np.zeros(0, np.int32), np.zeros(0, np.float32),
+                    np.zeros(0, np.int64))
+        if len(self.chunks) > 1:
+            self.chunks = [tuple(np.concatenate(parts) for parts in zip(*self.chunks))]
+        return self.chunks[0]
+
+    def remove(self, select):
+        """Remove and return the entries for which select(g, node, err) is True."""
+        g, node, err, off = self.arrays()
+        out = select(g, node, err)
+        if not out.any():
+            return g[:0], node[:0], err[:0], off[:0]
+        keep = ~out
+        self.chunks = [(g[keep], node[keep], err[keep], off[keep])]
+        self._counts(g[out], -1)
+        return g[out], node[out], err[out], off[out]
 
 
 class _Pool:
@@ -208,7 +274,7 @@ def _expand(start, count):
 def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, error: float = 0.02,
                       max_cut: int = 1000, offset_scale: float | None = None, block_size: int = 16,
                       split_cut: int | None = None, coherence: float = 0.5,
-                      min_cut_to_judge: int = 16) -> CutResult:
+                      min_cut_to_judge: int = 16, visibility=None) -> CutResult:
     """Lightcuts with coherent block cuts for P shading points with pixel
     coordinates pixel_xy (P,2) int. A block still refining is split in 4 when
     its cut reaches split_cut nodes (default 128), or, once its cut has
@@ -238,7 +304,8 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
         order = np.argsort(morton, kind="stable")
         morton = morton[order]
         pts = points.take(order)
-        groups = _Groups(pts, morton)
+        cells = visibility.cell_of(pts.position) if visibility is not None else None
+        groups = _Groups(pts, morton, cells)
         code = morton >> (2 * top)
         run_start = np.flatnonzero(np.r_[True, code[1:] != code[:-1]])
         run_end = np.r_[run_start[1:], n_points]
@@ -263,13 +330,9 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
         est0 = mgv * forest.intensity[e_node[rep_]]
         for c in range(3):
             estimate[:, c] = np.bincount(pt, weights=est0[:, c], minlength=n_points)
-    e_err = _group_errors(forest, groups, e_g, e_node, timer)
+    e_err = _group_errors(forest, groups, e_g, e_node, timer, visibility)
 
-    # Parked entries (meet the criterion when last checked), flat.
-    pk_g = np.zeros(0, np.int64)
-    pk_node = np.zeros(0, np.int32)
-    pk_err = np.zeros(0, np.float32)
-    pk_off = np.zeros(0, np.int64)
+    parked = _ParkedBlocks()
 
     while True:
         with timer("cut_selection"):
@@ -287,19 +350,14 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
             uneven = np.zeros(n_groups, bool)
             lum_mean = np.add.reduceat(lum, groups.start[act]) / (groups.end[act] - groups.start[act])
             uneven[act] = lum_min < coherence * lum_mean
-            parked_count = np.bincount(pk_g, minlength=n_groups)
             if e_g.size == 0:
                 # Frontier done: blocks whose threshold dropped recheck their
                 # parked nodes (blocks whose cut is full are done).
-                recheck = np.where(parked_count < max_cut, threshold, np.float32(np.inf))
-                pull = pk_err > recheck[pk_g]
-                if not pull.any():
+                recheck = np.where(parked.counts(n_groups) < max_cut, threshold, np.float32(np.inf))
+                e_g, e_node, e_err, e_off = parked.remove(lambda g_, n_, err_: err_ > recheck[g_])
+                if e_g.size == 0:
                     break
-                e_g, e_node, e_err, e_off = pk_g[pull], pk_node[pull], pk_err[pull], pk_off[pull]
-                keep = ~pull
-                pk_g, pk_node, pk_err, pk_off = pk_g[keep], pk_node[keep], pk_err[keep], pk_off[keep]
-                parked_count = np.bincount(pk_g, minlength=n_groups)
-            cut_size = parked_count + np.bincount(e_g, minlength=n_groups)
+            cut_size = parked.counts(n_groups) + np.bincount(e_g, minlength=n_groups)
             want = (e_err > threshold[e_g]) & (cut_size[e_g] < max_cut)
 
             # Coherence: a block still refining at split_cut nodes splits in 4.
@@ -311,13 +369,11 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
                 # All entries of the split blocks (frontier and parked) go to
                 # the quadrants, with errors bounded for the quadrants.
                 in_split = split[e_g]
-                in_split_pk = split[pk_g]
-                s_g = np.r_[e_g[in_split], pk_g[in_split_pk]]
-                s_node = np.r_[e_node[in_split], pk_node[in_split_pk]]
-                s_off = np.r_[e_off[in_split], pk_off[in_split_pk]]
+                p_g, p_node, _, p_off = parked.remove(lambda g_, n_, err_: split[g_])
+                s_g = np.r_[e_g[in_split], p_g]
+                s_node = np.r_[e_node[in_split], p_node]
+                s_off = np.r_[e_off[in_split], p_off]
                 e_g, e_node, e_err, e_off = e_g[~in_split], e_node[~in_split], e_err[~in_split], e_off[~in_split]
-                keep = ~in_split_pk
-                pk_g, pk_node, pk_err, pk_off = pk_g[keep], pk_node[keep], pk_err[keep], pk_off[keep]
                 parents = np.flatnonzero(split)
                 groups.active[parents] = False
                 lvl = groups.level[parents] - 1
@@ -346,7 +402,7 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
                 n_g = child
                 n_node = s_node[rep_e]
                 n_off = s_off[rep_e] + (groups.start[child] - groups.start[s_g[rep_e]])
-            n_err = _group_errors(forest, groups, n_g, n_node, timer)
+            n_err = _group_errors(forest, groups, n_g, n_node, timer, visibility)
             with timer("cut_selection"):
                 e_g = np.r_[e_g, n_g]
                 e_node = np.r_[e_node, n_node].astype(np.int32)
@@ -358,10 +414,7 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
             if want.any():
                 want = _limit_to_budget(want, e_g, e_err, max_cut - cut_size, n_groups)
             keep = ~want
-            pk_g = np.r_[pk_g, e_g[keep]]
-            pk_node = np.r_[pk_node, e_node[keep]]
-            pk_err = np.r_[pk_err, e_err[keep]]
-            pk_off = np.r_[pk_off, e_off[keep]]
+            parked.add(e_g[keep], e_node[keep], e_err[keep], e_off[keep])
             r_g, r_node, r_off = e_g[want], e_node[want], e_off[want]
             if r_g.size == 0:
                 e_g, e_node, e_err, e_off = r_g, r_node, e_err[:0], r_off
@@ -384,9 +437,10 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
             e_g = np.repeat(r_g, 2)
             e_node = np.stack([shared, other], axis=1).reshape(-1).astype(np.int32)
             e_off = np.stack([r_off, o_off], axis=1).reshape(-1)
-        e_err = _group_errors(forest, groups, e_g, e_node, timer)
+        e_err = _group_errors(forest, groups, e_g, e_node, timer, visibility)
 
     with timer("shading"):
+        pk_g, pk_node, pk_err, pk_off = parked.arrays()
         counts = groups.end[pk_g] - groups.start[pk_g]
         rep_, within = _expand(groups.start[pk_g], counts)
         pt = groups.start[pk_g][rep_] + within

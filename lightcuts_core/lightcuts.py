@@ -212,12 +212,23 @@ def _error_bounds(forest, points, pt, nodes, timer):
         return err if err is not None else np.zeros(pt.size, np.float32)
 
 
+def apply_invisibility(err, grid, cell, nodes):
+    """Seed sec. 3.1: a node known to be invisible from the cell of its
+    shading point (or block) gets an upper bound of 0. err (E,) is changed in
+    place; cell (E,) from VisibilityGrid.cell_of (-1: unknown)."""
+    if grid is not None and err.size:
+        err[grid.invisible(cell, nodes)] = 0
+    return err
+
+
 def refine_cuts(points, forest: LightForest, scene, tracer, error: float = 0.02,
-                max_cut: int = 1000, offset_scale: float | None = None) -> CutResult:
+                max_cut: int = 1000, offset_scale: float | None = None,
+                visibility=None) -> CutResult:
     """Lightcuts for P shading points (a ShadingPoints batch).
 
     error: relative error threshold on luminance (Walter 2005: 2%).
-    max_cut: the largest cut per point."""
+    max_cut: the largest cut per point.
+    visibility: optional VisibilityGrid (seed sec. 3.1)."""
     timings: dict = {}
     timer = PhaseTimer(timings)
     n_points = points.position.shape[0]
@@ -236,7 +247,10 @@ def refine_cuts(points, forest: LightForest, scene, tracer, error: float = 0.02,
         f_pt = np.repeat(np.arange(n_points, dtype=np.int32), n_roots)
         f_node = np.tile(forest.roots, n_points).astype(np.int32)
     f_mgv = _gather_kind(forest, scene, points, f_pt, f_node, tracer, offset_scale, timer, stats_rays, n_points)
+    point_cell = visibility.cell_of(points.position) if visibility is not None else None
     f_err = _error_bounds(forest, points, f_pt, f_node, timer)
+    if point_cell is not None:
+        apply_invisibility(f_err, visibility, point_cell[f_pt], f_node)
 
     with timer("cut_selection"):
         # Running estimate per point, for the threshold only (float64).
@@ -289,6 +303,8 @@ def refine_cuts(points, forest: LightForest, scene, tracer, error: float = 0.02,
             f_mgv = np.stack([c_mgv, o_mgv], axis=1).reshape(-1, 3)
             in_frontier = np.bincount(f_pt, minlength=n_points).astype(np.int32)
         f_err = _error_bounds(forest, points, f_pt, f_node, timer)
+        if point_cell is not None:
+            apply_invisibility(f_err, visibility, point_cell[f_pt], f_node)
 
     with timer("shading"):
         # Final radiance from the final cut: sum of M*G*V * I over its nodes.

@@ -21,7 +21,8 @@ from .shading import ShadingPoints
 from .shadow import shadow_offset
 from .timing import PhaseTimer, merge_timings
 
-PHASES = ("bvh_build", "tree_build", "camera_rays", "cut_selection", "shadow_rays", "shading")
+PHASES = ("bvh_build", "tree_build", "preprocess", "camera_rays", "cut_selection", "shadow_rays",
+          "shading")
 
 
 @dataclasses.dataclass
@@ -45,6 +46,10 @@ class RenderSettings:
     block_cuts: bool = True
     block_size: int = 8
     block_split_cut: int = 128
+    # Invisible clusters (seed sec. 3.1): a view-independent, cached
+    # visibility grid; nodes invisible from a point's cell get bound 0.
+    visibility_grid: bool = False
+    visibility_cache_dir: str | None = None
 
     def validate(self) -> "RenderSettings":
         if not (self.error >= 0 and math.isfinite(self.error)):
@@ -140,6 +145,17 @@ class Renderer:
             self.forest = LightForest.build(scene, seed=seed)
         self.offset_scale = shadow_offset(scene)
         self.seed = seed
+        self.visibility = None
+
+    def visibility_grid(self, cache_dir: str | None = None):
+        """The scene's VisibilityGrid, loaded from the cache or built once."""
+        if self.visibility is None:
+            from .visgrid import VisibilityGrid
+            timer = PhaseTimer(self.timings)
+            with timer("preprocess"):
+                self.visibility = VisibilityGrid.load_or_build(self.scene, self.forest, self.tracer,
+                                                               cache_dir=cache_dir)
+        return self.visibility
 
     def close(self):
         self.tracer.close()
@@ -153,6 +169,9 @@ class Renderer:
         fixed pixel subset."""
         settings = (settings or RenderSettings()).validate()
         scene = self.scene
+        visibility = None
+        if settings.visibility_grid and not settings.reference:
+            visibility = self.visibility_grid(settings.visibility_cache_dir)
         t_start = time.perf_counter()
         timings = {k: v for k, v in self.timings.items()}
         timer = PhaseTimer(timings)
@@ -217,9 +236,9 @@ class Renderer:
                 return i, refine_block_cuts(sub, sample_xy[idx], self.forest, scene, self.tracer,
                                             settings.error, settings.max_cut, self.offset_scale,
                                             block_size=settings.block_size,
-                                            split_cut=settings.block_split_cut)
+                                            split_cut=settings.block_split_cut, visibility=visibility)
             return i, refine_cuts(sub, self.forest, scene, self.tracer, settings.error,
-                                  settings.max_cut, self.offset_scale)
+                                  settings.max_cut, self.offset_scale, visibility=visibility)
 
         def finish(i, res):
             a, b = hit_start[i], hit_end[i]
@@ -289,6 +308,8 @@ class Renderer:
             "shadow_rays_per_pixel": float(s_rays.sum() / max(n_pixels, 1)),
             "reference": settings.reference, "error": settings.error, "max_cut": settings.max_cut,
             "block_cuts": bool(settings.block_cuts and not settings.reference),
+            "visibility_grid": visibility is not None,
+            "visibility_from_cache": bool(visibility is not None and visibility.from_cache),
             "block_size_mean": float(s_block[hit_mask].mean()) if hit_mask.any() else 0.0,
             "tiles_done": done, "tiles": n_tiles,
         }
