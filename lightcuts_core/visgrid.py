@@ -80,7 +80,9 @@ DEFAULT_PARAMS = dict(
     resolution=None,         # (nx, ny, nz); overrides cell_size
     max_cells=32,            # cells along the longest axis when neither is given
     max_depth=7,             # test every node of depth <= max_depth of each tree
-    points_per_cell=32,      # S surface sample points per cell
+    points_per_cell=32,      # S: fewest surface sample points per cell
+    max_points_per_cell=256,  # most points per cell (cluttered cells)
+    points_per_triangle=2,   # S_c = clip(2 * triangle pieces in the cell, S, max)
     lights_per_node=16,      # L sample lights per node (representative + L-1)
     oversample=1.0,          # area samples drawn per cell ~ oversample * S
     min_cell_points=1,       # cells with fewer surface samples get no entry
@@ -217,37 +219,59 @@ def clip_triangles_to_cells(tri_vertices, lo, cell_size, res, max_pairs=1 << 24)
     s = span[tri]
     ijk = i0[tri] + np.stack([k % s[:, 0], (k // s[:, 0]) % s[:, 1], k // (s[:, 0] * s[:, 1])], 1)
     cell_flat = ijk[:, 0] + res[0] * (ijk[:, 1] + res[1] * ijk[:, 2])
-    c_lo = lo + ijk * cell_size
-    c_hi = c_lo + cell_size
-    q = tri.size
-    poly = np.zeros((q, 9, 3))
+    poly = np.zeros((tri.size, 9, 3))
     poly[:, :3] = v[tri]
+    count = np.full(tri.size, 3, np.int64)
+    # a triangle inside one cell is its own polygon: clip only the others
+    span_many = np.flatnonzero(n_pairs[tri] > 1)
+    if span_many.size:
+        poly[span_many], count[span_many] = _clip_polygons(
+            poly[span_many], lo + ijk[span_many] * cell_size, lo + (ijk[span_many] + 1) * cell_size)
+    return tri, cell_flat, poly, count
+
+
+def _clip_polygons(poly, c_lo, c_hi):
+    """Sutherland-Hodgman: triangles poly (Q,9,3) (first 3 slots used)
+    clipped to boxes c_lo..c_hi (Q,3). Returns polygons (Q,9,3), count (Q,).
+    Per plane only the polygons it cuts are processed; each edge (v_k,
+    v_k+1) emits v_k if inside and the crossing v_k + t (v_k+1 - v_k),
+    t = f_k / (f_k - f_k+1), if it crosses (f >= 0 inside)."""
+    poly = poly.copy()
+    q = poly.shape[0]
     count = np.full(q, 3, np.int64)
     slot = np.arange(9)
     for axis in range(3):
         for sign, bound in ((1.0, c_lo[:, axis]), (-1.0, c_hi[:, axis])):
-            f = sign * (poly[:, :, axis] - bound[:, None])              # >= 0 inside
-            valid = slot[None, :] < count[:, None]
-            nxt = np.where(slot[None, :] + 1 < count[:, None], slot[None, :] + 1, 0)
+            f_all = sign * (poly[:, :, axis] - bound[:, None])
+            valid_all = slot[None, :] < count[:, None]
+            rows = np.flatnonzero(np.any(valid_all & (f_all < 0), axis=1))
+            if rows.size == 0:
+                continue
+            pr, f, cnt, valid = poly[rows], f_all[rows], count[rows], valid_all[rows]
+            nxt = np.where(slot[None, :] + 1 < cnt[:, None], slot[None, :] + 1, 0)
             f_n = np.take_along_axis(f, nxt, 1)
-            p_n = np.take_along_axis(poly, nxt[:, :, None], 1)
+            p_n = np.take_along_axis(pr, nxt[:, :, None], 1)
             inside, inside_n = f >= 0, f_n >= 0
             with np.errstate(divide="ignore", invalid="ignore"):
                 t = np.where(inside != inside_n, f / (f - f_n), 0.0)
-            cut = poly + t[:, :, None] * (p_n - poly)
-            out = np.stack([poly, cut], 2).reshape(q, 18, 3)
-            keep = np.stack([valid & inside, valid & (inside != inside_n)], 2).reshape(q, 18)
-            order = np.argsort(~keep, axis=1, kind="stable")[:, :9]
-            poly = np.take_along_axis(out, order[:, :, None], 1)
-            count = np.minimum(keep.sum(1), 9)
-    return tri, cell_flat, poly, count
+            cut = pr + t[:, :, None] * (p_n - pr)
+            out = np.stack([pr, cut], 2).reshape(rows.size, 18, 3)
+            keep = np.stack([valid & inside, valid & (inside != inside_n)], 2).reshape(rows.size, 18)
+            dest = np.cumsum(keep, axis=1) - 1                          # compacted slot
+            r, c = np.nonzero(keep & (dest < 9))
+            new = np.zeros_like(pr)
+            new[r, dest[r, c]] = out[r, c]
+            poly[rows] = new
+            count[rows] = np.minimum(keep.sum(1), 9)
+    return poly, count
 
 
 def polygon_points(tri_vertices, lo, cell_size, res, inset=0.01):
     """Vertices of every triangle clipped to every cell, moved ``inset`` of
     the way towards their polygon's centroid (inside the cell and the
     triangle, off its edges). Returns position (N,3), unit geometric normal
-    (N,3) float64 and cell_flat (N,) int64 (the clipped cell)."""
+    (N,3) float64, cell_flat (N,) int64 (the clipped cell) and poly_cell (Q,)
+    int64, the cell of every clipped polygon (one per triangle piece)."""
     v = np.asarray(tri_vertices, np.float64)
     cross = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
     area2 = np.linalg.norm(cross, axis=1)
@@ -258,7 +282,7 @@ def polygon_points(tri_vertices, lo, cell_size, res, inset=0.01):
     centroid = (poly * valid[:, :, None]).sum(1) / count[:, None]
     pts = poly + inset * (centroid[:, None, :] - poly)
     q, k = np.nonzero(valid)
-    return pts[q, k], (cross[tri] / area2[tri, None])[q], cell_flat[q]
+    return pts[q, k], (cross[tri] / area2[tri, None])[q], cell_flat[q], cell_flat
 
 
 def _rank_in_runs(keys_sorted):
@@ -420,13 +444,14 @@ class VisibilityGrid:
         # Plus the vertices of the triangles clipped to the cells: the
         # extreme points of the cell's surface (for one convex occluder the
         # lit part of a convex patch, if any, holds one of its vertices).
-        v_pos, v_nrm, v_cell = polygon_points(scene.tri_vertices, lo, cell_size, res)
-        cell_flat, pts, nrms = _pick_cell_points(pos, nrm, v_pos, v_nrm, v_cell, lo, cell_size, res,
-                                                 p["points_per_cell"], p["min_cell_points"], rng)
+        v_pos, v_nrm, v_cell, poly_cell = polygon_points(scene.tri_vertices, lo, cell_size, res)
+        cell_flat, cell_off, pts, nrms = _pick_cell_points(
+            pos, nrm, v_pos, v_nrm, v_cell, poly_cell, lo, cell_size, res, p["points_per_cell"],
+            p["max_points_per_cell"], p["points_per_triangle"], p["min_cell_points"], rng)
         n_cells = cell_flat.size
-        # (C*S, 3) float32: point i of cell c at row c * S + i
-        pts_flat = np.ascontiguousarray(pts.reshape(-1, 3), np.float32)
-        nrms_flat = np.ascontiguousarray(nrms.reshape(-1, 3), np.float32)
+        # (N, 3) float32: point i of cell c at row cell_off[c] + i
+        pts_flat = np.ascontiguousarray(pts, np.float32)
+        nrms_flat = np.ascontiguousarray(nrms, np.float32)
         t_samples = time.perf_counter() - t0
 
         # Tested nodes: every node of depth <= max_depth, in level order.
@@ -437,11 +462,7 @@ class VisibilityGrid:
         node_tested = _deepest_tested(forest, layout, tested_index)
         marks = np.zeros((n_cells, tested.size), bool)
 
-        S, L = p["points_per_cell"], p["lights_per_node"]
-        # (point, light) sample order: a fixed random permutation of the S*L
-        # combinations, rotated per pair.
-        combo = rng.permutation(S * L)
-        combo_i, combo_j = combo % S, combo // S
+        L = p["lights_per_node"]
         rays = pairs_traced = 0
         pc = np.repeat(np.arange(n_cells, dtype=np.int64), len(forest.roots))
         pn = np.tile(np.asarray(forest.roots, np.int64), n_cells)
@@ -452,8 +473,8 @@ class VisibilityGrid:
             need = pw < 0
             q = np.flatnonzero(need)
             pairs_traced += q.size
-            vis_q, wit_q, n_rays = _test_pairs(tracer, pts_flat, nrms_flat, pc[q], pn[q], layout, target, is_dir,
-                                               combo_i, combo_j, S, L, eps, p["chunk_rays"], rng)
+            vis_q, wit_q, n_rays = _test_pairs(tracer, pts_flat, nrms_flat, cell_off, pc[q], pn[q], layout,
+                                               target, is_dir, L, eps, p["chunk_rays"], rng)
             rays += n_rays
             visible = ~need
             visible[q] = vis_q
@@ -562,7 +583,8 @@ def _resolve_params(params: dict) -> dict:
             p[name] = [float(x) if name == "cell_size" else int(x) for x in np.asarray(v).ravel()]
         elif v is not None:
             p[name] = float(v) if name == "cell_size" else int(v)
-    for name in ("max_cells", "max_depth", "points_per_cell", "lights_per_node", "min_cell_points",
+    for name in ("max_cells", "max_depth", "points_per_cell", "max_points_per_cell", "points_per_triangle",
+                 "lights_per_node", "min_cell_points",
                  "seed", "chunk_rays"):
         p[name] = int(p[name])
     p["oversample"] = float(p["oversample"])
@@ -590,14 +612,19 @@ def _grid_geometry(scene, p):
     return lo, ext / res, res
 
 
-def _pick_cell_points(pos, nrm, v_pos, v_nrm, v_cell, lo, cell_size, res, S, min_points, rng):
+def _pick_cell_points(pos, nrm, v_pos, v_nrm, v_cell, poly_cell, lo, cell_size, res, S, S_max, per_tri,
+                      min_points, rng):
     """Bin the area samples pos (N,3) to cells, add the clipped-polygon
-    vertices v_pos (V,3) of cells v_cell (V,), and keep S points per cell:
-    vertices and area samples alternate, each class taken round-robin over
-    the cell's 2x2x2 sub-cells in random order (cells with fewer than S
-    candidates repeat theirs cyclically). Cells with fewer than min_points
-    candidates are dropped. Returns cell_flat (C,) sorted, points (C,S,3),
-    normals (C,S,3)."""
+    vertices v_pos (V,3) of cells v_cell (V,), and keep S_c points in cell c,
+
+        S_c = clip(per_tri * (triangle pieces in c), S, S_max),
+
+    so that cluttered cells get more: vertices and area samples alternate,
+    each class taken round-robin over the cell's 2x2x2 sub-cells in random
+    order (cells with fewer than S_c candidates repeat theirs cyclically).
+    Cells with fewer than min_points candidates are dropped. Returns
+    cell_flat (C,) sorted, cell_off (C+1,) int64 (the points of cell c are
+    rows cell_off[c]:cell_off[c+1]), points (sum S_c, 3), normals (same)."""
     g = (pos - lo) / cell_size
     idx = np.clip(np.floor(g).astype(np.int64), 0, res - 1)
     a_cell = idx[:, 0] + res[0] * (idx[:, 1] + res[1] * idx[:, 2])
@@ -625,9 +652,17 @@ def _pick_cell_points(pos, nrm, v_pos, v_nrm, v_cell, lo, cell_size, res, S, min
     cells, first, count = np.unique(flat_s, return_index=True, return_counts=True)
     keep = count >= max(min_points, 1)
     cells, first, count = cells[keep], first[keep], count[keep]
-    i = np.arange(S)
-    sel = o[first[:, None] + i[None, :] % count[:, None]]           # (C,S)
-    return cells.astype(np.int64), pos[sel], nrm[sel]
+    pieces = np.zeros(cells.size, np.int64)
+    pc, pn = np.unique(poly_cell, return_counts=True)
+    at = np.searchsorted(cells, pc)
+    ok = (at < cells.size) & (cells[np.minimum(at, cells.size - 1)] == pc)
+    pieces[at[ok]] = pn[ok]
+    s_c = np.clip(per_tri * pieces, S, max(S, S_max))
+    cell_off = np.r_[0, np.cumsum(s_c)]
+    row_cell = np.repeat(np.arange(cells.size), s_c)
+    i = np.arange(row_cell.size) - cell_off[row_cell]
+    sel = o[first[row_cell] + i % count[row_cell]]
+    return cells.astype(np.int64), cell_off, pos[sel], nrm[sel]
 
 
 def _deepest_tested(forest, layout, tested_index):
@@ -641,34 +676,41 @@ def _deepest_tested(forest, layout, tested_index):
     return out
 
 
-def _test_pairs(tracer, pts_flat, nrms_flat, cell, node, layout, target, is_dir, combo_i, combo_j, S, L, eps,
+def _test_pairs(tracer, pts_flat, nrms_flat, cell_off, cell, node, layout, target, is_dir, L, eps,
                 chunk_rays, rng):
-    """Sampled visibility of pairs cell (P,), node (P,): up to S*L rays each,
-    in rounds of 1, 2, 4, ... rays per still-undecided pair; a pair is
-    visible at its first clear ray. Returns visible (P,) bool, witness (P,)
-    int64 (depth-first position of the light of a clear ray, -1 if none) and
-    the number of rays traced."""
+    """Sampled visibility of pairs cell (P,), node (P,): S_c * L rays each
+    (S_c = cell_off[c+1] - cell_off[c] points of the cell, L lights of the
+    node), in rounds of 1, 2, 4, ... rays per still-undecided pair; a pair is
+    visible at its first clear ray. Ray m of a pair uses point
+    (m // L + a) mod S_c and light (m + m // L + b) mod L, a and b random per
+    pair: a bijection of [0, S_c L) onto the (point, light) combinations.
+    Returns visible (P,) bool, witness (P,) int64 (depth-first position of
+    the light of a clear ray, -1 if none) and the number of rays traced."""
     n = cell.size
     visible = np.zeros(n, bool)
     witness = np.full(n, -1, np.int64)
-    rot_i = rng.integers(0, S, n)
+    n_pts = (cell_off[cell + 1] - cell_off[cell]).astype(np.int64)
+    total = n_pts * L
+    rot_i = (rng.random(n) * n_pts).astype(np.int64)
     rot_j = rng.integers(0, L, n)
     undecided = np.arange(n)
     m0, step, rays = 0, 1, 0
-    total = S * L
-    while m0 < total and undecided.size:
-        m1 = min(total, m0 + step)
-        width = m1 - m0
-        per = max(1, chunk_rays // width)
-        for a in range(0, undecided.size, per):
-            q = undecided[a:a + per]
-            r_pair = np.repeat(q, width)
-            m = np.tile(np.arange(m0, m1), q.size)
-            i = (combo_i[m] + rot_i[r_pair]) % S
-            j = (combo_j[m] + rot_j[r_pair]) % L
+    while undecided.size:
+        m1 = m0 + step
+        width = np.minimum(total[undecided], m1) - m0               # (U,) rays this round
+        cum = np.cumsum(width)
+        chunk = (cum - width) // chunk_rays                         # chunk of each pair's first ray
+        edges = np.flatnonzero(np.r_[True, chunk[1:] != chunk[:-1], True])
+        for a, b in zip(edges[:-1], edges[1:]):
+            q, w = undecided[a:b], width[a:b]
+            r_pair = np.repeat(q, w)
+            m = m0 + np.arange(r_pair.size) - np.repeat(np.cumsum(w) - w, w)
+            i = (m // L + rot_i[r_pair]) % n_pts[r_pair]
+            j = (m + m // L + rot_j[r_pair]) % L
             lpos = _sample_positions(layout, node[r_pair], j, L, rng)
-            flat = cell[r_pair] * S + i
-            clear = _clear_rays(tracer, pts_flat[flat], nrms_flat[flat], target[lpos], is_dir[lpos], eps, r_pair.size)
+            flat = cell_off[cell[r_pair]] + i
+            clear = _clear_rays(tracer, pts_flat[flat], nrms_flat[flat], target[lpos], is_dir[lpos], eps,
+                                max(r_pair.size, 1))
             rays += r_pair.size
             hit = np.flatnonzero(clear)
             if hit.size:
@@ -676,7 +718,7 @@ def _test_pairs(tracer, pts_flat, nrms_flat, cell, node, layout, target, is_dir,
                 first = hit[np.r_[True, r_pair[hit][1:] != r_pair[hit][:-1]]]
                 visible[r_pair[first]] = True
                 witness[r_pair[first]] = lpos[first]
-        undecided = undecided[~visible[undecided]]
+        undecided = undecided[~visible[undecided] & (total[undecided] > m1)]
         m0, step = m1, step * 2
     return visible, witness, rays
 
