@@ -300,3 +300,47 @@ def test_empty_and_none_index():
     a = upper_bound_mg("omni", pts, None, bmin, bmin + 1)
     b = upper_bound_mg("omni", pts, np.arange(10), bmin, bmin + 1)
     np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("kind", ["omni", "oriented", "directional"])
+def test_error_bound_is_luminance_of_upper_bound(kind):
+    # bounds.error_bound (the refinement's fused path through a NodeTable)
+    # equals luminance(upper_bound_mg * node_intensity) up to float32
+    # rounding, with the same infinite entries (x inside the box, nan -> inf)
+    from lightcuts_core.bounds import NodeTable, error_bound
+    from lightcuts_core.shading import LUMINANCE
+    rng = np.random.default_rng(11)
+    p, k = 6000, 3000
+    pts = random_points(rng, p, far=True)
+    node_pt = rng.integers(0, p, k)
+    sub = pts.take(node_pt)
+    bmin, bmax = random_boxes(rng, sub, directional=kind == "directional")
+    if kind == "directional":
+        bmin, bmax = np.clip(bmin / 10, -1, 1), np.clip(bmax / 10, -1, 1)
+    else:
+        # a tenth of the boxes contain their point
+        inside = rng.random(k) < 0.1
+        bmin[inside] = np.minimum(bmin[inside], sub.position[inside])
+        bmax[inside] = np.maximum(bmax[inside], sub.position[inside])
+    axis, _, cone_cos = random_cones(rng, k)
+    intensity = rng.random((k, 3)).astype(np.float32)
+    intensity[rng.random((k, 3)) < 0.05] = 0
+    table = NodeTable(bmin, bmax, intensity, axis, cone_cos)
+    # pairs: each node with its own point and with random other points, in
+    # point order as in the refinement wavefront (several chunks)
+    nodes = np.concatenate([np.arange(k), rng.integers(0, k, 40000)])
+    pt = np.concatenate([node_pt, rng.integers(0, p, 40000)])
+    order = np.argsort(pt, kind="stable")
+    pt, nodes = pt[order], nodes[order]
+    err = error_bound(kind, pts, pt, table, nodes)
+    ub = upper_bound_mg(kind, pts, pt, bmin[nodes], bmax[nodes], axis[nodes], cone_cos[nodes])
+    with np.errstate(invalid="ignore"):
+        ref = (ub * intensity[nodes]) @ LUMINANCE
+    ref[np.isnan(ref)] = np.inf
+    assert err.dtype == np.float32 and err.shape == pt.shape
+    np.testing.assert_array_equal(np.isinf(err), np.isinf(ref))
+    if kind != "directional":
+        assert np.sum(np.isinf(ref)) > 100
+    fin = np.isfinite(ref)
+    np.testing.assert_allclose(err[fin], ref[fin], rtol=2e-6, atol=1e-37)
+    assert np.mean(ref == 0) > 0.05 and np.mean(ref[fin] > 0) > 0.2
