@@ -76,16 +76,19 @@ _F32 = np.float32
 
 def _box(bmin, bmax, x):
     """The box of vectors p - x for p in [bmin, bmax] (each (r,3), x None =
-    the origin): lo = bmin - x, nhi = x - bmax = -hi (lists of 3 columns),
-    c2 = lo + hi, s = lo - hi (= 2c, -2h) and m2 = 2 * margin."""
+    the origin): lo = bmin - x, nhi = x - bmax = -hi (lists of 3 columns;
+    None for x None), c2 = lo + hi, s = lo - hi (= 2c, -2h) and
+    m2 = 2 * margin."""
     if x is None:
-        lo = [bmin[:, k] for k in range(3)]
-        nhi = [np.negative(bmax[:, k]) for k in range(3)]
+        # (directional: no geometric term, lo and -hi are not needed)
+        lo = nhi = None
+        c2 = [np.add(bmin[:, k], bmax[:, k]) for k in range(3)]
+        s = [np.subtract(bmin[:, k], bmax[:, k]) for k in range(3)]
     else:
         lo = [np.subtract(bmin[:, k], x[:, k]) for k in range(3)]
         nhi = [np.subtract(x[:, k], bmax[:, k]) for k in range(3)]
-    c2 = [np.subtract(lo[k], nhi[k]) for k in range(3)]
-    s = [np.add(lo[k], nhi[k]) for k in range(3)]
+        c2 = [np.subtract(lo[k], nhi[k]) for k in range(3)]
+        s = [np.add(lo[k], nhi[k]) for k in range(3)]
     # m2 = BOX_MARGIN * sum_k (|c2_k| - s_k)
     m2 = np.abs(c2[0])
     m2 -= s[0]
@@ -162,8 +165,7 @@ def _emitter_cos_cols(cone_frame, cos_b, sin_b, c2, s, m2):
         far = p + h
         far *= below
         p -= h
-        np.maximum(p, far, out=p)       # (far >= near >= 0 when below)
-        np.maximum(p, 0, out=p)
+        np.maximum(p, far, out=p)       # far = 0 above (-> max(0, ...)), >= 0 below
         p *= p
         if r2 is None:
             r2 = p
