@@ -54,6 +54,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--phases", action="store_true", help="also print the time of every phase")
     p.add_argument("--block-cuts", choices=("on", "off"),
                    help="coherent block cuts (seed sec. 3.2; default: the file's, on)")
+    p.add_argument("--visibility-grid", choices=("on", "off"),
+                   help="cached visibility-grid preprocess (seed sec. 3.1; default: the file's, off)")
     return p
 
 
@@ -142,6 +144,8 @@ def render_frames(args) -> int:
         props.threads = args.threads
     if args.block_cuts is not None:
         props.use_block_cuts = args.block_cuts == "on"
+    if args.visibility_grid is not None:
+        props.use_visibility_grid = args.visibility_grid == "on"
     if args.resolution_percentage is not None:
         scene.render.resolution_percentage = args.resolution_percentage
     for view_layer in scene.view_layers:  # all passes into the EXR

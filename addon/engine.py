@@ -28,7 +28,8 @@ def make_settings(props):
         error=float(props.error), max_cut=int(props.max_cut), spp=int(props.spp),
         tile_size=int(props.tile_size), threads=int(props.threads) or None,
         seed=int(props.seed), block_cuts=bool(props.use_block_cuts),
-        block_size=int(props.block_size), block_split_cut=int(props.block_split_cut))
+        block_size=int(props.block_size), block_split_cut=int(props.block_split_cut),
+        visibility_grid=bool(props.use_visibility_grid))
 
 
 class LightcutsRenderEngine(bpy.types.RenderEngine):

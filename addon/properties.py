@@ -58,6 +58,12 @@ class LightcutsRenderSettings(bpy.types.PropertyGroup):
         description="Side of the largest block, in pixels",
         items=[(str(n), f"{n} px", f"{n} x {n} pixels") for n in (2, 4, 8, 16, 32)],
         default="8")
+    use_visibility_grid: BoolProperty(
+        name="Visibility Grid",
+        description="Preprocess a view-independent grid of light clusters invisible from each "
+                    "cell (sampled; cached on disk and reused for other cameras and frames while "
+                    "geometry and lights stay put); invisible clusters get an error bound of 0",
+        default=False)
     block_split_cut: IntProperty(
         name="Split at Cut",
         description="A block still refining with this many nodes in its cut splits in 4",

@@ -49,6 +49,7 @@ class LIGHTCUTS_RENDER_PT_settings(LightcutsPanel, bpy.types.Panel):
         sub.active = settings.use_block_cuts
         sub.prop(settings, "block_size")
         sub.prop(settings, "block_split_cut")
+        col.prop(settings, "use_visibility_grid")
 
 
 class LIGHTCUTS_VIEWLAYER_PT_passes(LightcutsPanel, bpy.types.Panel):

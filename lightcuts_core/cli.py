@@ -32,7 +32,8 @@ def render_command(args) -> int:
         scene.height = args.height or scene.height
     settings = RenderSettings(error=args.error, max_cut=args.max_cut, spp=args.spp,
                               threads=args.threads, seed=args.seed, reference=args.reference,
-                              block_cuts=not args.no_block_cuts, block_size=args.block_size)
+                              block_cuts=not args.no_block_cuts, block_size=args.block_size,
+                              visibility_grid=args.visibility_grid)
     try:
         settings.validate()
     except ValueError as exc:
@@ -69,6 +70,8 @@ def main(argv=None) -> int:
     r.add_argument("--no-block-cuts", action="store_true",
                    help="a cut per shading point instead of coherent block cuts (seed sec. 3.2)")
     r.add_argument("--block-size", type=int, default=8, help="block side in pixels for block cuts (default 8)")
+    r.add_argument("--visibility-grid", action="store_true",
+                   help="invisible clusters from a cached, view-independent visibility grid (seed sec. 3.1)")
     r.add_argument("--threads", type=int, default=None, help="worker threads (default: all cores)")
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--width", type=int, default=None)

@@ -43,6 +43,9 @@ def scene_and_reference(request):
 # Plain Lightcuts (a cut per shading point) and the seed's coherent block
 # cuts (a cut per 8x8 block, split when incoherent) must both meet the targets.
 MODES = {"plain": dict(block_cuts=False), "block": dict(block_cuts=True)}
+# With the seed's visibility grid (sec. 3.1), alone and with block cuts.
+GRID_MODES = {"grid": dict(block_cuts=False, visibility_grid=True),
+              "grid+block": dict(block_cuts=True, visibility_grid=True)}
 
 
 def _relative_errors(result, reference):
@@ -174,3 +177,40 @@ def test_block_cuts_share_cuts_and_split_where_incoherent():
         assert np.unique(result.cut_size[ys[sel], xs[sel]]).size == 1
     plain = renderer.render(RenderSettings(block_cuts=False))
     assert np.all(plain.block_size[hit] == 1)
+
+
+@pytest.fixture(scope="module")
+def grid_cache(tmp_path_factory):
+    return str(tmp_path_factory.mktemp("visgrid-cache"))
+
+
+@pytest.mark.parametrize("mode", sorted(GRID_MODES))
+def test_visibility_grid_keeps_the_targets(scene_and_reference, mode, grid_cache):
+    """The grid's test is sampled, not conservative: measure its effect on
+    the error against the exact reference, alone and with block cuts."""
+    name, renderer, reference, max_cut = scene_and_reference
+    settings = dict(GRID_MODES[mode], visibility_cache_dir=grid_cache)
+    strict = renderer.render(RenderSettings(error=0.005, max_cut=max_cut, **settings))
+    rel, _ = _relative_errors(strict, reference)
+    assert np.percentile(rel, 99) <= 0.02, f"{name}/{mode}: p99 {np.percentile(rel, 99):.4f}"
+    assert rel.mean() <= 0.005, f"{name}/{mode}: mean {rel.mean():.4f}"
+    default = renderer.render(RenderSettings(max_cut=max_cut, **settings))
+    plain = renderer.render(RenderSettings(max_cut=max_cut, block_cuts=False))
+    rel_default, _ = _relative_errors(default, reference)
+    rel_plain, _ = _relative_errors(plain, reference)
+    assert rel_default.mean() <= rel_plain.mean() * 1.25 + 1e-3
+    assert default.stats["visibility_grid"]
+
+
+def test_visibility_grid_shrinks_cuts_in_deep_shadow(grid_cache):
+    scene = testscenes.partition_room(2000, 64, 48)
+    renderer = Renderer(scene)
+    plain = renderer.render(RenderSettings(block_cuts=False))
+    grid = renderer.render(RenderSettings(block_cuts=False, visibility_grid=True,
+                                          visibility_cache_dir=grid_cache))
+    assert grid.stats["cut_mean"] < 0.7 * plain.stats["cut_mean"]
+    # Built once, then reused from the cache by a new renderer of the scene.
+    again = Renderer(scene).render(RenderSettings(block_cuts=False, visibility_grid=True,
+                                                  visibility_cache_dir=grid_cache))
+    assert again.stats["visibility_from_cache"]
+    np.testing.assert_array_equal(again.radiance, grid.radiance)
