@@ -9,14 +9,23 @@ invisible from its shading point's cell can get an upper bound of 0.
 
 How invisibility is decided -- a SAMPLED test, NOT a conservative one
 ----------------------------------------------------------------------
-For cell c and node k, S surface sample points x_i of the cell (area-weighted
-samples of the triangles, binned to cells, picked round-robin over the cell's
-2x2x2 sub-cells) and L sample lights y_j of the node (its representative and
-L-1 lights stratified over the node's lights in depth-first order, which is
-spatially coherent) give up to S*L shadow rays x_i -> y_j. The node is marked
-invisible from the cell only when every one of them is blocked:
+For cell c and node k, S_c surface points x_i of the cell and L sample
+lights y_j of the node give S_c * L shadow rays x_i -> y_j. The node is
+marked invisible from the cell only when every one of them is blocked:
 
-    invisible(c, k)  <=>  V(x_i, y_j) = 0  for all i < S, j < L.
+    invisible(c, k)  <=>  V(x_i, y_j) = 0  for all i < S_c, j < L.
+
+Points of a cell: the vertices of every triangle clipped to the cell
+(Sutherland-Hodgman, moved 1 % towards the piece's centroid) alternating
+with area-weighted random points of the triangles binned to the cell, each
+kind taken round-robin over the cell's 2x2x2 sub-cells. The clipped vertices
+are the extreme points of the cell's surface: for a planar convex piece and
+one convex occluder the shadow is convex, so if any point of the piece is
+lit, one of its vertices is. Cluttered cells get more points:
+S_c = clip(points_per_triangle * (triangle pieces in c), points_per_cell,
+max_points_per_cell) (defaults 2, 32, 256). Lights of a node: its
+representative and L-1 = 15 lights, one per stratum of the node's lights in
+depth-first order (spatially coherent), drawn afresh per pair.
 
 Each ray starts at x_i + s * n_i * eps, n_i the triangle's geometric normal,
 s = sign(dot(n_i, y_j - x_i)) (for a directional light: dot(n_i, d_j)) and
@@ -26,12 +35,15 @@ either side of a surface may face the camera, but only the side facing the
 light can receive it (M = f * max(0, dot(n, wi)) is 0 on the other side), so
 the ray of the light's side is the one that matters.
 
-This can mark a node invisible that some point of the cell does see (a
-penumbra edge crossing the cell, a light of the node that no sample hit): its
-effect on the image error must be measured against the exact reference.
-``false_invisible_rate`` measures how often that happens with fresh points and
-lights. Cells with no surface samples, or fewer than ``min_cell_points``, get
-no entry (``cell_of`` gives -1 there): nothing is ever invisible from them.
+This can mark a node invisible that some point of the cell does see (light
+leaking through a gap onto a small part of the cell, a light of the node no
+sample hit): its effect on the image error must be measured against the
+exact reference. ``false_invisible_rate`` measures how often it happens with
+fresh points and lights (``python -m lightcuts_core.visgrid``): about 0.1-0.3 %
+of the marked pairs in the partition room and the point-light room, about
+1.2 % in the cluttered conference room (floor under tables and chairs). Cells
+with no surface sample get no entry (``cell_of`` gives -1 there): nothing is
+ever invisible from them.
 
 Testing top-down, with early exit
 ---------------------------------
@@ -704,9 +716,10 @@ def _test_pairs(tracer, pts_flat, nrms_flat, cell_off, cell, node, layout, targe
         for a, b in zip(edges[:-1], edges[1:]):
             q, w = undecided[a:b], width[a:b]
             r_pair = np.repeat(q, w)
-            m = m0 + np.arange(r_pair.size) - np.repeat(np.cumsum(w) - w, w)
-            i = (m // L + rot_i[r_pair]) % n_pts[r_pair]
-            j = (m + m // L + rot_j[r_pair]) % L
+            m = np.arange(r_pair.size) - np.repeat(np.cumsum(w) - w - m0, w)
+            k = m // L
+            i = (k + rot_i[r_pair]) % n_pts[r_pair]
+            j = (m + k + rot_j[r_pair]) % L
             lpos = _sample_positions(layout, node[r_pair], j, L, rng)
             flat = cell_off[cell[r_pair]] + i
             clear = _clear_rays(tracer, pts_flat[flat], nrms_flat[flat], target[lpos], is_dir[lpos], eps,

@@ -190,3 +190,28 @@ def test_damaged_cache_entry_is_rebuilt(tmp_path):
     g2 = VisibilityGrid.load_or_build(scene, forest, tracer, cache_dir=str(tmp_path), **SMALL)
     assert not g2.from_cache and _same(g, g2)
     tracer.close()
+
+
+def test_clipped_pieces_cover_each_triangle():
+    """The triangle pieces clipped to the cells (whose vertices are cell
+    samples) tile every triangle: their areas sum to its area, and every
+    piece lies in its cell."""
+    from lightcuts_core.visgrid import clip_triangles_to_cells
+
+    rng = np.random.default_rng(4)
+    lo, res = np.zeros(3), np.array([7, 5, 4])
+    cell_size = np.array([0.5, 0.7, 0.9])
+    tri = (rng.random((300, 3, 3)) * res * cell_size).astype(np.float32)
+    tri[:100] = tri[:100, :1] + 0.1 * (tri[:100] - tri[:100, :1])       # small ones, often in one cell
+    t, cell_flat, poly, count = clip_triangles_to_cells(tri, lo, cell_size, res)
+    k = np.arange(1, 8)
+    fan = np.cross(poly[:, k] - poly[:, :1], poly[:, k + 1] - poly[:, :1])
+    piece_area = 0.5 * (np.linalg.norm(fan, axis=2) * (k[None, :] + 1 < count[:, None])).sum(1)
+    v = tri.astype(np.float64)
+    area = 0.5 * np.linalg.norm(np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]), axis=1)
+    assert np.allclose(np.bincount(t, weights=piece_area, minlength=300), area, rtol=1e-6, atol=1e-9)
+    ijk = np.stack([cell_flat % res[0], (cell_flat // res[0]) % res[1], cell_flat // (res[0] * res[1])], 1)
+    valid = np.arange(9)[None, :] < count[:, None]
+    c_lo = (lo + ijk * cell_size)[:, None, :] - 1e-9
+    c_hi = (lo + (ijk + 1) * cell_size)[:, None, :] + 1e-9
+    assert np.all(((poly >= c_lo) & (poly <= c_hi)).all(2) | ~valid[:, :, None].squeeze(2))
