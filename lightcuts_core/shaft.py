@@ -70,14 +70,13 @@ boxes, lo = +inf, hi = -inf, which no AABB test passes).
 
 Traversal: batched depth-first. A stack holds chunks of (shaft, node) pairs
 of one level; the chunk on top (at most BATCH pairs) is tested against the
-node's 4 children at once, surviving pairs are pushed as the next chunk, and
+node's 4 children at once (AABB axes first, the shaft planes only for the
+children that pass them), surviving pairs are pushed as the next chunk, and
 at level 0 the leaves' triangles are tested. A shaft that has met a triangle
 is non-empty: its pairs are dropped when their chunks come up (early out).
 """
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 
@@ -166,7 +165,7 @@ class TriangleBVH:
         if t == 0:
             self.tri_index = np.zeros(0, np.int64)
             self.tri = np.zeros((20, 0), np.float32)
-            self.level_lo, self.level_hi = [], []
+            self.level_lo, self.level_hi, self.level_children = [], [], []
             self.scene_abs = 0.0
             self.diagonal = 0.0
             return
@@ -200,6 +199,12 @@ class TriangleBVH:
             lo = lo.reshape(n_up, BRANCH, 3).min(axis=1)
             hi = hi.reshape(n_up, BRANCH, 3).max(axis=1)
         self.level_lo, self.level_hi = levels_lo, levels_hi
+        # (n_{l+1}, BRANCH, 6) rows lo xyz, hi xyz of the children of each
+        # node of level l + 1 (one gather per traversal step)
+        self.level_children = [
+            np.ascontiguousarray(np.concatenate([levels_lo[l].T, levels_hi[l].T], axis=1)
+                                 .reshape(-1, BRANCH, 6))
+            for l in range(len(levels_lo) - 1)]
 
     @property
     def depth(self) -> int:
@@ -212,9 +217,10 @@ class TriangleBVH:
 
 
 class _Shafts:
-    """Per-shaft data, (S, F) float32 rows gathered per pair:
-    columns 0-2 AABB lo, 3-5 AABB hi, 6-29 planes (n_x, n_y, n_z, d) x 6,
-    30-32 apex, 33-35 box centre, 36-38 box half extent, 39 tol."""
+    """Per-shaft data, cols (F, S) float32 (one row per quantity, gathered
+    per pair): 0-2 AABB lo - tol, 3-5 AABB hi + tol, 6-29 planes
+    (n_x, n_y, n_z, d + tol) x 6, 30-32 apex, 33-35 box centre, 36-38 box
+    half extent, 39 tol."""
 
     F = 40
 
@@ -234,8 +240,13 @@ class _Shafts:
         mag = np.maximum(np.abs(rows[:, 0:6]).max(axis=1), _F32(scene_abs))
         rows[:, 39] = _F32(eps) + TOL_REL * mag
         planes = self._planes(a, lo, hi)
+        planes[:, :, 3] += rows[:, 39:40]          # d + tol
+        rows[:, 0:3] -= rows[:, 39:40]             # AABB widened by tol
+        rows[:, 3:6] += rows[:, 39:40]
         rows[:, 6:30] = planes.reshape(s, 24)
-        self.rows = rows
+        self.cols = np.ascontiguousarray(rows.T)
+        self.aabb = np.ascontiguousarray(rows[:, 0:6])
+        self.planes = np.ascontiguousarray(rows[:, 6:30])
         self.n = s
 
     @staticmethod
@@ -281,62 +292,71 @@ class _Shafts:
         return out
 
 
-def _nodes_culled(sr, clo, chi):
-    """Shaft rows sr (P,F) vs node boxes clo, chi (3 arrays (P,B) each) ->
-    (P,B) bool: the box certainly misses the shaft."""
-    tol = sr[:, 39:40]
-    out = None
+def _nodes_survive(sh, si, ni, children):
+    """Pairs (shaft si (P,), node ni (P,) of level l + 1) against the node's
+    BRANCH children (children (n_{l+1}, BRANCH, 6) boxes) -> (pair index
+    (Q,), child slot (Q,) in 0..BRANCH-1) of the children that may meet the
+    shaft."""
+    box = np.take(children, ni, axis=0)                          # (P, B, 6)
+    aabb = np.take(sh.aabb, si, axis=0)                          # (P, 6)
+    # AABB axes: disjoint if child_lo > shaft_hi + tol or child_hi < shaft_lo - tol
+    keep = None
     for k in range(3):
-        # AABB axes: disjoint if node_lo > shaft_hi + tol or node_hi < shaft_lo - tol
-        c = clo[k] > sr[:, 3 + k:4 + k] + tol
-        c |= chi[k] < sr[:, k:k + 1] - tol
-        out = c if out is None else (out | c)
+        c = box[:, :, k] <= aabb[:, 3 + k:4 + k]
+        c &= box[:, :, 3 + k] >= aabb[:, k:k + 1]
+        keep = c if keep is None else (keep & c)
+    pi, bi = np.nonzero(keep)
+    if pi.size == 0:
+        return pi, bi
+    cb = box[pi, bi]                                             # (Q, 6)
+    pl = np.take(sh.planes, np.take(si, pi), axis=0)             # (Q, 24)
+    culled = None
     for p in range(N_PLANES):
-        base = 6 + 4 * p
-        # min over the box of n . x = sum_k min(n_k lo_k, n_k hi_k)
+        base = 4 * p
+        # min over the box of n . x = sum_k min(n_k lo_k, n_k hi_k) > d + tol
         acc = None
         for k in range(3):
-            nk = sr[:, base + k:base + k + 1]
-            t = np.minimum(nk * clo[k], nk * chi[k])
+            nk = pl[:, base + k]
+            t = np.minimum(nk * cb[:, k], nk * cb[:, 3 + k])
             acc = t if acc is None else (acc + t)
-        out |= acc > sr[:, base + 3:base + 4] + tol
-    return out
+        c = acc > pl[:, base + 3]
+        culled = c if culled is None else (culled | c)
+    live = np.flatnonzero(~culled)
+    return np.take(pi, live), np.take(bi, live)
 
 
-def _triangles_separated(sr, tv):
-    """Shaft rows sr (P,F) vs triangles tv (20, P) (BVH.tri layout, one per
-    row of sr) -> (P,) bool: the triangle certainly misses the shaft."""
-    tol = sr[:, 39]
+def _triangles_separated(cols, si, tv):
+    """Shafts si (P,) (columns cols of _Shafts) vs triangles tv (20, P)
+    (BVH.tri layout, one per pair) -> (P,) bool: the triangle certainly
+    misses the shaft."""
     sep = None
     for k in range(3):
-        c = tv[14 + k] > sr[:, 3 + k] + tol
-        c |= tv[17 + k] < sr[:, k] - tol
+        c = tv[14 + k] > np.take(cols[3 + k], si)
+        c |= tv[17 + k] < np.take(cols[k], si)
         sep = c if sep is None else (sep | c)
     live = np.flatnonzero(~sep)
     if live.size == 0:
         return sep
-    srl = sr[live]
-    tvl = tv[:, live]
-    toll = srl[:, 39]
-    sep_l = np.zeros(live.size, bool)
+    sl = np.take(si, live)
+    tvl = np.take(tv, live, axis=1)
+    sep_l = None
     for p in range(N_PLANES):
         base = 6 + 4 * p
-        n0, n1, n2, d = srl[:, base], srl[:, base + 1], srl[:, base + 2], srl[:, base + 3]
-        lim = d + toll
-        # every vertex beyond the plane
+        n0, n1, n2, lim = (np.take(cols[base + i], sl) for i in range(4))
+        # every vertex beyond the plane (lim = d + tol)
         ok = n0 * tvl[0] + n1 * tvl[1] + n2 * tvl[2] > lim
         ok &= n0 * tvl[3] + n1 * tvl[4] + n2 * tvl[5] > lim
         ok &= n0 * tvl[6] + n1 * tvl[7] + n2 * tvl[8] > lim
-        sep_l |= ok
+        sep_l = ok if sep_l is None else (sep_l | ok)
     # the triangle's normal m: H projects to [min(m.a, m.c - |m|.h), max(...)]
     m0, m1, m2 = tvl[9], tvl[10], tvl[11]
-    pa = m0 * srl[:, 30] + m1 * srl[:, 31] + m2 * srl[:, 32]
-    pc = m0 * srl[:, 33] + m1 * srl[:, 34] + m2 * srl[:, 35]
-    ph = np.abs(m0) * srl[:, 36] + np.abs(m1) * srl[:, 37] + np.abs(m2) * srl[:, 38]
-    hmin = np.minimum(pa, pc - ph)
-    hmax = np.maximum(pa, pc + ph)
-    sep_l |= tvl[12] > hmax + toll
-    sep_l |= tvl[13] < hmin - toll
+    g = [np.take(cols[30 + i], sl) for i in range(10)]
+    pa = m0 * g[0] + m1 * g[1] + m2 * g[2]
+    pc = m0 * g[3] + m1 * g[4] + m2 * g[5]
+    ph = np.abs(m0) * g[6] + np.abs(m1) * g[7] + np.abs(m2) * g[8]
+    tol = g[9]
+    sep_l |= tvl[12] > np.maximum(pa, pc + ph) + tol
+    sep_l |= tvl[13] < np.minimum(pa, pc - ph) - tol
     sep[live] = sep_l
     return sep
 
@@ -369,44 +389,36 @@ def shafts_empty(bvh: TriangleBVH, apex, box_min, box_max, eps: float | None = N
     empty = np.ones(s, bool)
     if s == 0 or bvh.n_triangles == 0:
         return empty
-    rows = sh.rows
+    cols = sh.cols
     top = bvh.depth - 1
     n_node = 0
     n_tri = 0
     stack = [(top, np.arange(s, dtype=np.int64), np.zeros(s, np.int64))]
-    lanes_b = np.arange(BRANCH, dtype=np.int64)
     lanes_l = np.arange(LEAF_SIZE, dtype=np.int64)
     while stack:
         level, si, ni = stack.pop()
         if si.size > BATCH:
             stack.append((level, si[BATCH:], ni[BATCH:]))
             si, ni = si[:BATCH], ni[:BATCH]
-        live = empty[si]
+        live = np.take(empty, si)
         if not live.all():
             si, ni = si[live], ni[live]
             if si.size == 0:
                 continue
-        sr = np.take(rows, si, axis=0)
         if level == 0:
             # leaf: its LEAF_SIZE triangle slots
             slot = (ni[:, None] * LEAF_SIZE + lanes_l).ravel()
-            tv = np.take(bvh.tri, slot, axis=1)
-            srr = np.repeat(sr, LEAF_SIZE, axis=0)
+            sr = np.repeat(si, LEAF_SIZE)
             n_tri += slot.size
-            hit = ~_triangles_separated(srr, tv)
+            hit = ~_triangles_separated(cols, sr, np.take(bvh.tri, slot, axis=1))
             if hit.any():
-                empty[np.repeat(si, LEAF_SIZE)[hit]] = False
+                empty[sr[hit]] = False
             continue
-        child = ni[:, None] * BRANCH + lanes_b                   # (P, BRANCH)
-        lo, hi = bvh.level_lo[level - 1], bvh.level_hi[level - 1]
-        clo = [np.take(lo[k], child) for k in range(3)]
-        chi = [np.take(hi[k], child) for k in range(3)]
-        n_node += child.size
+        n_node += si.size * BRANCH
         with np.errstate(invalid="ignore"):
-            culled = _nodes_culled(sr, clo, chi)
-        pi, ci = np.nonzero(~culled)
+            pi, bi = _nodes_survive(sh, si, ni, bvh.level_children[level - 1])
         if pi.size:
-            stack.append((level - 1, si[pi], child[pi, ci]))
+            stack.append((level - 1, np.take(si, pi), np.take(ni, pi) * BRANCH + bi))
     if stats is not None:
         stats["pairs_node"] = stats.get("pairs_node", 0) + n_node
         stats["pairs_triangle"] = stats.get("pairs_triangle", 0) + n_tri
@@ -429,7 +441,7 @@ def shaft_triangle_separated(apex, box_min, box_max, tri_vertices, eps: float = 
         scene_abs = float(np.abs(tri).max())
     data = _triangle_records(tri)
     sh = _Shafts(apex, box_min, box_max, eps, scene_abs)
-    return _triangles_separated(sh.rows, data)
+    return _triangles_separated(sh.cols, np.arange(sh.n), data)
 
 
 # ---------------------------------------------------------------------------
@@ -480,10 +492,11 @@ if __name__ == "__main__":
         n_shafts = 100_000
         apex, bmin, bmax = _bench_shafts(scene, n_shafts, rng)
         stats = {}
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         empty = shafts_empty(bvh, apex, bmin, bmax, stats=stats)
-        dt = time.perf_counter() - t0
+        dt, dc = time.perf_counter() - t0, time.process_time() - c0
         print(f"{name:24s} T={scene.tri_vertices.shape[0]:6d} build {t_build * 1e3:7.1f} ms  "
-              f"{n_shafts} shafts {dt:6.2f} s = {dt / n_shafts * 1e9:8.0f} ns/shaft  "
+              f"{n_shafts} shafts {dt:6.2f} s = {dt / n_shafts * 1e9:7.0f} ns/shaft "
+              f"(cpu {dc / n_shafts * 1e9:7.0f})  "
               f"empty {empty.mean():.3f}  node pairs/shaft {stats['pairs_node'] / n_shafts:.1f}  "
               f"tri pairs/shaft {stats['pairs_triangle'] / n_shafts:.1f}")

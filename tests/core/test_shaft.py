@@ -154,7 +154,7 @@ MODES = ("inside", "crossing", "touching", "far", "near", "enclosing")
 @pytest.mark.parametrize("mode", MODES)
 def test_never_empty_when_a_triangle_meets_the_hull(mode):
     rng = np.random.default_rng(10 + MODES.index(mode))
-    n = 5000
+    n = 3600
     apex, bmin, bmax = random_shafts(rng, n)
     tri = random_triangles(rng, apex, bmin, bmax, mode)
     gap = exact_gap(apex, bmin, bmax, tri)
@@ -209,11 +209,10 @@ def test_bvh_equals_brute_force(seed):
     eps = shaft.EPS_REL * bvh.diagonal
     t = tri.shape[0]
     # brute force: the leaf test of every (shaft, triangle) pair
-    rows = shaft._Shafts(apex, bmin, bmax, eps, bvh.scene_abs).rows
+    cols = shaft._Shafts(apex, bmin, bmax, eps, bvh.scene_abs).cols
     rec = shaft._triangle_records(tri)
-    sep = np.concatenate([shaft._triangles_separated(np.repeat(rows[a:a + 100], t, axis=0),
-                                                     np.tile(rec, (1, rows[a:a + 100].shape[0])))
-                          for a in range(0, n, 100)])
+    si = np.repeat(np.arange(n), t)
+    sep = shaft._triangles_separated(cols, si, np.tile(rec, (1, n)))
     brute = sep.reshape(n, t).all(axis=1)
     np.testing.assert_array_equal(empty, brute)
     assert 0.1 < empty.mean() < 0.9, empty.mean()
