@@ -23,16 +23,19 @@ def shadowed_mg(kind, points, pt, light, scene, tracer, offset_scale, timer):
     shadow ray (for per-pixel ray counts)."""
     with timer("shading"):
         mg, wi, dist = shading.eval_mg(kind, points, pt, scene, light)
-        lit = np.flatnonzero((mg > 0).any(axis=1))
+        # M*G >= 0 per channel, so the sum is 0 exactly when every channel is.
+        lit = np.flatnonzero(mg[:, 0] + mg[:, 1] + mg[:, 2] > 0)
     if lit.size == 0:
         return np.zeros_like(mg), pt[:0]
-    pl = pt[lit]
+    pl = np.take(pt, lit)
     with timer("cut_selection"):
         # Start above the surface along the (viewer-side) geometric normal.
-        origin = points.position[pl] + points.geo_normal[pl] * np.float32(offset_scale)
-        tfar = dist[lit] - np.float32(2 * offset_scale)
-        tfar = np.where(np.isfinite(tfar), tfar, np.float32(1e30)).astype(np.float32)
+        origin = np.take(points.geo_normal, pl, axis=0)
+        origin *= np.float32(offset_scale)
+        origin += np.take(points.position, pl, axis=0)
+        tfar = np.take(dist, lit) - np.float32(2 * offset_scale)
+        tfar[~np.isfinite(tfar)] = np.float32(1e30)
     with timer("shadow_rays"):
-        blocked = tracer.occluded(origin, wi[lit], tfar, threads=1)
+        blocked = tracer.occluded(origin, np.take(wi, lit, axis=0), tfar, threads=1)
     mg[lit[blocked]] = 0
     return mg, pl

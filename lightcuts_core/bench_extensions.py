@@ -1,0 +1,95 @@
+"""Benchmark of the seed's extensions against plain Lightcuts, in one run.
+
+    python -m lightcuts_core.bench_extensions [--width 320 --height 240]
+                                              [--ref-pixels 3000] [--scenes conference partitions]
+
+For the conference room (4,000 lights on its 24 fixtures) and a shadow-heavy
+room (2,000 lights, most behind partitions) it renders with plain Lightcuts,
+each extension alone and all combined, and prints the average cut, the
+render time, the preprocess time (the visibility grid, built once per scene
+and cached on disk: the first build is timed, later renders reuse it) and the
+error percentiles against the exact reference on a fixed pixel subset.
+Times are wall seconds of this run; compare ratios within one run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+from . import testscenes
+from .bench import LUM, pixel_subset
+from .render import Renderer, RenderSettings
+
+MODES = {
+    "plain": dict(block_cuts=False),
+    "visibility grid": dict(block_cuts=False, visibility_grid=True),
+    "block cuts": dict(block_cuts=True),
+    "combined": dict(block_cuts=True, visibility_grid=True),
+}
+
+
+def _scene(name, width, height):
+    if name == "conference":
+        from .objscene import conference_scene
+        return conference_scene(n_lights=4000, width=width, height=height)
+    if name == "partitions":
+        return testscenes.partition_room(2000, width, height)
+    if name == "room":
+        return testscenes.room_with_point_lights(4000, width, height)
+    raise ValueError(f"unknown scene {name!r}")
+
+
+def run(scenes, width, height, ref_pixels, error, out=sys.stdout):
+    cache_dir = tempfile.mkdtemp(prefix="lightcuts-bench-cache-")
+    print(f"# extensions benchmark at {width}x{height}, error {error}; reference on {ref_pixels} "
+          f"pixels; visibility-grid cache in {cache_dir} (built fresh)", file=out)
+    for name in scenes:
+        scene = _scene(name, width, height)
+        renderer = Renderer(scene)
+        subset = pixel_subset(width, height, ref_pixels)
+        xs, ys = subset[:, 0], subset[:, 1]
+        ref = renderer.render(RenderSettings(reference=True), pixels=subset)
+        lum_ref = ref.radiance[ys, xs] @ LUM
+        lit = lum_ref > 1e-3 * np.median(lum_ref[lum_ref > 0])
+        base = None
+        for mode, settings in MODES.items():
+            pre = 0.0
+            if settings.get("visibility_grid") and renderer.visibility is None:
+                t0 = time.perf_counter()
+                renderer.visibility_grid(cache_dir)
+                pre = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            res = renderer.render(RenderSettings(error=error, visibility_cache_dir=cache_dir, **settings))
+            t = time.perf_counter() - t0
+            lum = res.radiance[ys, xs] @ LUM
+            rel = np.abs(lum - lum_ref)[lit] / lum_ref[lit]
+            cut = res.stats["cut_mean"]
+            if base is None:
+                base = (cut, t)
+            print(f"{name:11s} {mode:16s} | cut {cut:6.1f} ({100 * (cut / base[0] - 1):+5.0f}%) | "
+                  f"render {t:6.1f} s ({100 * (t / base[1] - 1):+5.0f}%) | preprocess {pre:5.1f} s | "
+                  f"error mean {100 * rel.mean():.2f}% p99 {100 * np.percentile(rel, 99):.2f}% "
+                  f"max {100 * rel.max():.2f}%", file=out, flush=True)
+        renderer.close()
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m lightcuts_core.bench_extensions",
+                                     description=__doc__.split("\n")[0])
+    parser.add_argument("--scenes", nargs="+", default=["conference", "partitions"])
+    parser.add_argument("--width", type=int, default=320)
+    parser.add_argument("--height", type=int, default=240)
+    parser.add_argument("--ref-pixels", type=int, default=3000)
+    parser.add_argument("--error", type=float, default=0.02)
+    args = parser.parse_args(argv)
+    run(args.scenes, args.width, args.height, args.ref_pixels, args.error)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
