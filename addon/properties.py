@@ -52,7 +52,7 @@ class LightcutsRenderSettings(bpy.types.PropertyGroup):
         description="One cut per block of pixels, its error bounded for the whole block at "
                     "once; a block that is no longer coherent splits in 4 (every pixel still "
                     "shades every node of its cut with its own shadow rays)",
-        default=True)
+        default=False)
     block_size: EnumProperty(
         name="Block Size",
         description="Side of the largest block, in pixels",

@@ -43,7 +43,8 @@ class RenderSettings:
     reference: bool = False
     # Coherent block cuts (De Bodt & Dutre 2008, sec. 3.2): one cut per
     # block_size x block_size pixels, split in 4 when no longer coherent.
-    block_cuts: bool = True
+    # Off by default: bench_extensions measured it slower here (README).
+    block_cuts: bool = False
     block_size: int = 8
     block_split_cut: int = 128
     # Invisible clusters (seed sec. 3.1): a view-independent, cached

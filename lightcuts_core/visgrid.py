@@ -281,20 +281,37 @@ def _clip_polygons(poly, c_lo, c_hi):
 def polygon_points(tri_vertices, lo, cell_size, res, inset=0.01):
     """Vertices of every triangle clipped to every cell, moved ``inset`` of
     the way towards their polygon's centroid (inside the cell and the
-    triangle, off its edges). Returns position (N,3), unit geometric normal
-    (N,3) float64, cell_flat (N,) int64 (the clipped cell) and poly_cell (Q,)
-    int64, the cell of every clipped polygon (one per triangle piece)."""
+    triangle, off its edges). A triangle inside one cell is its own polygon
+    (no clipping, little memory for big meshes of small triangles). Returns
+    position (N,3), unit geometric normal (N,3) float64, cell_flat (N,) int64
+    (the clipped cell) and poly_cell (Q,) int64, the cell of every clipped
+    polygon (one per triangle piece)."""
     v = np.asarray(tri_vertices, np.float64)
     cross = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
     area2 = np.linalg.norm(cross, axis=1)
-    tri, cell_flat, poly, count = clip_triangles_to_cells(v, lo, cell_size, res)
-    ok = (count >= 3) & (area2[tri] > 1e-14 * max(float(area2.max(initial=0.0)), 1e-30))
-    tri, cell_flat, poly, count = tri[ok], cell_flat[ok], poly[ok], count[ok]
+    ok = area2 > 1e-14 * max(float(area2.max(initial=0.0)), 1e-30)
+    normal = cross / np.maximum(area2, 1e-300)[:, None]
+    i0 = np.clip(np.floor((v.min(1) - lo) / cell_size).astype(np.int64), 0, res - 1)
+    i1 = np.clip(np.floor((v.max(1) - lo) / cell_size).astype(np.int64), 0, res - 1)
+    one = ok & np.all(i0 == i1, axis=1)
+    # triangles inside one cell
+    ts = np.flatnonzero(one)
+    c1 = i0[ts, 0] + res[0] * (i0[ts, 1] + res[1] * i0[ts, 2])
+    vt = v[ts]
+    p1 = vt + inset * (vt.mean(1, keepdims=True) - vt)
+    # the others, clipped
+    tm = np.flatnonzero(ok & ~one)
+    tri, cell_m, poly, count = clip_triangles_to_cells(v[tm], lo, cell_size, res)
+    keep = count >= 3
+    tri, cell_m, poly, count = tm[tri[keep]], cell_m[keep], poly[keep], count[keep]
     valid = np.arange(9)[None, :] < count[:, None]
     centroid = (poly * valid[:, :, None]).sum(1) / count[:, None]
-    pts = poly + inset * (centroid[:, None, :] - poly)
+    pm = poly + inset * (centroid[:, None, :] - poly)
     q, k = np.nonzero(valid)
-    return pts[q, k], (cross[tri] / area2[tri, None])[q], cell_flat[q], cell_flat
+    pos = np.concatenate([p1.reshape(-1, 3), pm[q, k]])
+    nrm = np.concatenate([np.repeat(normal[ts], 3, axis=0), normal[tri[q]]])
+    cell = np.concatenate([np.repeat(c1, 3), cell_m[q]])
+    return pos, nrm, cell, np.concatenate([c1, cell_m])
 
 
 def _rank_in_runs(keys_sorted):
@@ -437,8 +454,9 @@ class VisibilityGrid:
         params (defaults in DEFAULT_PARAMS): cell_size (float or (3,)) or
         resolution (nx, ny, nz) or max_cells (cells along the longest axis);
         max_depth (nodes of depth <= max_depth are tested); points_per_cell S;
-        lights_per_node L; oversample (surface samples drawn ~ oversample * S
-        per cell, S of them kept, spread over the cell's 2x2x2 sub-cells);
+        max_points_per_cell, points_per_triangle (S_c = clip(points_per_triangle
+        * triangle pieces, S, max_points_per_cell)); lights_per_node L;
+        oversample (area samples drawn ~ oversample * S per cell-sized patch);
         min_cell_points; seed; chunk_rays."""
         p = _resolve_params(params)
         t0 = time.perf_counter()
@@ -539,6 +557,7 @@ class VisibilityGrid:
         """The grid from ``cache_dir`` (default ``cache.default_cache_dir()``)
         when an entry with this scene's key exists (``from_cache`` True),
         else built and stored (``from_cache`` False)."""
+        t0 = time.perf_counter()
         p = _resolve_params(params)
         key = cls.cache_key(scene, forest, **p)
         folder = cache_dir or _cache.default_cache_dir()
@@ -548,6 +567,7 @@ class VisibilityGrid:
             grid = cls._from_arrays(data, forest)
             if grid is not None:
                 grid.from_cache, grid.key, grid.path = True, key, path
+                grid.stats["load_seconds"] = time.perf_counter() - t0      # key + read
                 return grid
         grid = cls.build(scene, forest, tracer, **p)
         grid.key, grid.path = key, path

@@ -43,10 +43,10 @@ def test_render_settings_mapping(empty_scene):
     assert (st.error, st.max_cut, st.spp, st.seed, st.threads) == (pytest.approx(0.05), 50, 2, 7, 1)
     props.threads = 0
     assert make_settings(props).threads is None
-    assert props.use_block_cuts and make_settings(props).block_cuts
-    props.use_block_cuts, props.block_size, props.block_split_cut = False, "16", 64
+    assert not props.use_block_cuts and not make_settings(props).block_cuts
+    props.use_block_cuts, props.block_size, props.block_split_cut = True, "16", 64
     st = make_settings(props)
-    assert (st.block_cuts, st.block_size, st.block_split_cut) == (False, 16, 64)
+    assert (st.block_cuts, st.block_size, st.block_split_cut) == (True, 16, 64)
     assert not st.visibility_grid
     props.use_visibility_grid = True
     assert make_settings(props).visibility_grid

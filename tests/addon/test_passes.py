@@ -52,6 +52,7 @@ def rendered_exr(empty_scene, tmp_path):
     settings.color_depth = '32'
     scene.render.filepath = str(tmp_path / "still.exr")
     scene.lightcuts.error = 0.0  # tiny scene: every light refined, deterministic cut
+    scene.lightcuts.use_block_cuts = True  # so the Block Size pass shows blocks
     from lightcuts_addon import engine
     bpy.ops.render.render(write_still=True)
     record = engine.LAST_RENDER

@@ -163,7 +163,7 @@ def test_block_cuts_share_cuts_and_split_where_incoherent():
     8x8 block's cut) and split down to single pixels at shadow boundaries."""
     scene = testscenes.room_with_point_lights(1000, 128, 96)
     renderer = Renderer(scene)
-    result = renderer.render(RenderSettings(block_size=8))
+    result = renderer.render(RenderSettings(block_cuts=True, block_size=8))
     hit = result.alpha > 0
     sizes = result.block_size[hit]
     assert set(np.unique(sizes)) <= {1.0, 2.0, 4.0, 8.0}
