@@ -1,0 +1,563 @@
+"""Indirect light by instant radiosity: light particles traced from every
+light of a Scene deposit virtual point lights (VPLs) at their diffuse hits.
+
+Keller 1997, "Instant radiosity" (SIGGRAPH 97, sec. 3): particles leave the
+lights with a share of their power, and at each diffuse hit a point light
+is deposited that carries the light reflected there; the VPLs then stand for
+the indirect light. Walter et al. 2005, "Lightcuts" (sec. 5 "Indirect
+illumination" / sec. 6): the VPLs are oriented (cosine) lights and join the
+oriented-light tree; their weak 1/d^2 singularity is clamped near the
+shading point, and the energy the clamping removes is reported.
+
+Conventions (docs/ARCHITECTURE.md): a VPL is a cosine emitter exactly like
+the Scene's oriented lights: its contribution at x is
+
+    L(x, wo) = M(x, wo) * max(0, dot(n_vpl, -wi)) / d^2 * V * J_vpl
+
+with J_vpl (W/sr) its intensity along its normal n_vpl. A cosine emitter of
+intensity J emits the power  int J cos(theta) dw = pi J  into its hemisphere.
+
+Emitted power of each light kind (these also set how many particles a light
+gets: the number is proportional to the luminance of its power):
+    omni        Phi = I * Omega_spot,  Omega = 4 pi for a plain omni light;
+                for a spot (Cycles' smoothstep cone, shading.spot_factor),
+                with c = cos(angle to the axis), c_h = cos_half, b = blend:
+                    Omega = 2 pi int_{-1}^{1} spot(c) dc
+                          = 2 pi (1 - c_h) (1 - b / 2)
+                since spot ramps from 0 to 1 as smoothstep over
+                c in [c_h, c_h + (1 - c_h) b] (int_0^1 smoothstep = 1/2) and
+                is 1 above (analytic, exact).
+    oriented    Phi = pi I  (cosine emitter)
+    directional Phi = E pi R^2: irradiance E through the disk of radius R
+                (the scene's bounding-sphere radius) perpendicular to the
+                light's direction, centred on the bounding sphere; the disk
+                lies outside the sphere, particles leave it along -d.
+
+Particles (Keller 1997, sec. 3.1; Veach's power sampling): the N particles
+are spread over all lights of all groups by a stratified inverse CDF over the
+luminance of the lights' power: particle k takes u_k = (k + xi_k) / N and the
+light whose CDF interval holds u_k. A light l chosen with probability p_l
+gives each of its particles the power Phi_l / (N p_l) (RGB), an unbiased
+estimate even for lights that get no particle (sum over particles of the
+expected power = sum_l Phi_l). Within a light the particles' directions
+(disk points for a directional light) are stratified in one coordinate
+(u1 = (j + xi) / c_l for the j-th of its c_l particles) and follow a golden-
+ratio sequence rotated by a random shift per light in the other
+(u2 = frac(j phi^-1 + s_l)); both marginals are uniform, so this is unbiased.
+
+At a hit: a particle of power Phi (RGB) arriving at a diffuse surface of
+albedo rho (mat_diffuse of the hit triangle's material) is reflected as the
+flux rho * Phi leaving a Lambertian point, i.e. a cosine emitter of intensity
+
+    J = rho * Phi / pi      (W/sr along the surface normal)
+
+whose normal is the triangle's geometric normal flipped to the side the
+particle came from. Glossy lobes (mat_specular) are ignored: they reflect
+nothing into VPLs (VPLs are purely diffuse; the glossy part of the light is
+lost from the indirect light, a documented bias for glossy scenes).
+
+Paths continue for ``bounces`` > 1 with a cosine-weighted direction about
+that normal (the distribution of the light leaving the Lambertian VPL) and
+power rho * Phi. Russian roulette (on by default; Keller 1997 continues a
+fraction rho_bar of the paths at each bounce): the path survives with
+probability q = min(1, max_c rho_c) and carries rho * Phi / q, unbiased
+and never brighter than Phi in any channel; it spends more of the VPL
+budget on the first bounce, which carries most of the indirect energy.
+Without it every path continues with rho * Phi.
+
+The VPLs represent the indirect light of up to ``bounces`` diffuse
+reflections; the direct light stays with the original lights.
+
+Rays: hit points are rebuilt from the barycentrics (float64), the next ray
+starts ``shadow.shadow_offset(scene)`` off the surface along the flipped
+geometric normal; particles leaving an omni or oriented light start that
+same distance along their direction (a light lying on a surface does not
+hit that surface at t = 0; the renderer's shadow rays also stop that short
+of a light). Misses escape.
+
+VPL count: ``n_vpls`` is a target. A pilot batch (1/8 of the target, at
+least min(target, 256) particles) measures the VPLs deposited per particle;
+the rest of the particles are then sized to reach the target, and the two
+batches are merged with weights N_batch / N_total (each batch is an unbiased
+estimate with its own stratification). The actual count is ``len(vpls)``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+
+import numpy as np
+
+from .conversions import concentric_disk
+from .scene import face_normals
+from .shading import LUMINANCE
+from .shadow import shadow_offset
+
+_LUM64 = LUMINANCE.astype(np.float64)
+_INV_GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0      # 1 / phi, for the rotated sequence
+
+
+@dataclasses.dataclass
+class VPLs:
+    """N virtual point lights (cosine emitters; see the module docstring).
+
+    position  (N,3) float32 on the surface where the particle hit.
+    normal    (N,3) float32 unit geometric normal, on the side the light
+              arrived from.
+    intensity (N,3) float32 W/sr along the normal (power = pi * intensity).
+    bounce    (N,) int8, 1 = the first diffuse bounce.
+    emitted_power (3,) float64 total power (W) of the scene's lights that
+              particles were traced from.
+    stats     dict: counts, fluxes per bounce, timings (see generate_vpls).
+    """
+
+    position: np.ndarray
+    normal: np.ndarray
+    intensity: np.ndarray
+    bounce: np.ndarray
+    emitted_power: np.ndarray
+    stats: dict = dataclasses.field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return int(self.position.shape[0])
+
+    @property
+    def power(self) -> np.ndarray:
+        """(N,3) float64 power emitted by each VPL: pi * intensity."""
+        return math.pi * self.intensity.astype(np.float64)
+
+    def as_oriented(self) -> dict:
+        """The Scene's ``oriented_*`` arrays for these VPLs."""
+        return dict(oriented_position=self.position, oriented_normal=self.normal,
+                    oriented_intensity=self.intensity)
+
+    @classmethod
+    def empty(cls, stats=None) -> "VPLs":
+        z3 = np.zeros((0, 3), np.float32)
+        return cls(z3, z3.copy(), z3.copy(), np.zeros(0, np.int8), np.zeros(3), dict(stats or {}))
+
+
+def vpl_scene(scene, vpls: VPLs):
+    """A shallow copy of ``scene`` whose only lights are the VPLs (as the
+    oriented group; omni and directional groups empty): the indirect light."""
+    z3 = np.zeros((0, 3), np.float32)
+    z1 = np.zeros(0, np.float32)
+    return dataclasses.replace(
+        scene, omni_position=z3, omni_intensity=z3, omni_spot_axis=z3,
+        omni_spot_cos_half=z1, omni_spot_blend=z1,
+        directional_direction=z3, directional_irradiance=z3,
+        oriented_position=np.ascontiguousarray(vpls.position, np.float32),
+        oriented_normal=np.ascontiguousarray(vpls.normal, np.float32),
+        oriented_intensity=np.ascontiguousarray(vpls.intensity, np.float32))
+
+
+# --------------------------------------------------------------------------
+# light power
+# --------------------------------------------------------------------------
+def spot_solid_angle(cos_half: np.ndarray, blend: np.ndarray) -> np.ndarray:
+    """Omega (K,) float64 = int spot(w) dw over the sphere for the spot
+    parameters cos_half (K,), blend (K,) (shading.spot_factor):
+
+        Omega = 2 pi int_{-1}^{1} spot(c) dc = 2 pi (1 - c_h) (1 - b/2)
+
+    (smoothstep ramp of width (1 - c_h) b with mean 1/2, then 1 up to c = 1);
+    4 pi for a plain omni light (cos_half < -1)."""
+    ch = np.asarray(cos_half, np.float64)
+    b = np.asarray(blend, np.float64)
+    omega = 2.0 * math.pi * (1.0 - ch) * (1.0 - 0.5 * b)
+    return np.where(ch < -1, 4.0 * math.pi, omega)
+
+
+def bounding_sphere(scene):
+    """(centre (3,) float64, radius float) of the scene's bounding box."""
+    lo, hi = scene.bounds()
+    return 0.5 * (lo + hi), max(0.5 * float(np.linalg.norm(hi - lo)), 1e-6)
+
+
+def light_powers(scene) -> dict:
+    """Emitted power (W, RGB float64) of every light, per group:
+    {"omni": (No,3), "oriented": (Nr,3), "directional": (Nd,3)} (formulas in
+    the module docstring)."""
+    _, radius = bounding_sphere(scene)
+    omni = scene.omni_intensity.astype(np.float64) * spot_solid_angle(
+        scene.omni_spot_cos_half, scene.omni_spot_blend)[:, None]          # I Omega
+    oriented = math.pi * scene.oriented_intensity.astype(np.float64)        # pi I
+    directional = (math.pi * radius * radius) * scene.directional_irradiance.astype(np.float64)  # E pi R^2
+    return {"omni": omni, "oriented": oriented, "directional": directional}
+
+
+# --------------------------------------------------------------------------
+# sampling helpers (float64)
+# --------------------------------------------------------------------------
+def _basis(n: np.ndarray):
+    """(t, b) (R,3) completing unit n (R,3) to an orthonormal frame (Duff et
+    al. 2017, branchless)."""
+    nx, ny, nz = n[:, 0], n[:, 1], n[:, 2]
+    s = np.copysign(1.0, nz)
+    a = -1.0 / (s + nz)
+    bb = nx * ny * a
+    t = np.stack([1.0 + s * nx * nx * a, s * bb, -s * nx], axis=1)
+    b = np.stack([bb, s + ny * ny * a, -ny], axis=1)
+    return t, b
+
+
+def _cosine_directions(n: np.ndarray, u1: np.ndarray, u2: np.ndarray) -> np.ndarray:
+    """Cosine-weighted directions (R,3) about unit n (R,3), pdf cos/pi:
+    Malley's method on the concentric disk point of (u1, u2)."""
+    x, y = concentric_disk(u1, u2)
+    z = np.sqrt(np.maximum(0.0, 1.0 - x * x - y * y))
+    t, b = _basis(n)
+    d = x[:, None] * t + y[:, None] * b + z[:, None] * n
+    return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+def _spot_cosines(u: np.ndarray, cos_half: np.ndarray, blend: np.ndarray) -> np.ndarray:
+    """c = cos(angle to the axis) (R,) distributed with density
+    spot(c) / int spot (c in [c_h, 1]) by the inverse CDF of u (R,) in [0,1).
+
+    Mass over c: ramp w_r = (1 - c_h) b / 2, flat w_f = (1 - c_h)(1 - b).
+    m = u (w_r + w_f). Ramp (m < w_r): with s = (c - c_h) / ((1 - c_h) b),
+    int_0^s smoothstep = s^3 - s^4 / 2 = m / ((1 - c_h) b), solved for s by
+    bisection (monotone); flat: c = c_h + (1 - c_h) b + (m - w_r)."""
+    ch = cos_half.astype(np.float64)
+    b = blend.astype(np.float64)
+    width = (1.0 - ch) * b                       # ramp width in c
+    w_r = 0.5 * width
+    m = u * (w_r + (1.0 - ch) * (1.0 - b))
+    c = ch + width + (m - w_r)                   # flat part
+    ramp = m < w_r
+    if ramp.any():
+        y = m[ramp] / width[ramp]                # in [0, 1/2)
+        lo = np.zeros_like(y)
+        hi = np.ones_like(y)
+        for _ in range(40):                      # bisection, 2^-40
+            mid = 0.5 * (lo + hi)
+            below = mid ** 3 - 0.5 * mid ** 4 < y
+            lo = np.where(below, mid, lo)
+            hi = np.where(below, hi, mid)
+        c[ramp] = ch[ramp] + 0.5 * (lo + hi) * width[ramp]
+    return np.clip(c, -1.0, 1.0)
+
+
+# --------------------------------------------------------------------------
+# emission
+# --------------------------------------------------------------------------
+def _emit(scene, n: int, rng: np.random.Generator, offset: float):
+    """n light particles over all lights (stratified CDF over the luminance of
+    the lights' power). Returns origin (n,3), direction (n,3) unit, power
+    (n,3) all float64, and particle counts per group."""
+    powers = light_powers(scene)
+    kinds = ("omni", "oriented", "directional")
+    phi = np.concatenate([powers[k] for k in kinds])                  # (L,3)
+    group = np.repeat(np.arange(3), [powers[k].shape[0] for k in kinds])
+    weight = phi @ _LUM64                                            # lum(Phi_l)
+    total = float(weight.sum())
+    counts_per_kind = {k: 0 for k in kinds}
+    if n <= 0 or not total > 0:
+        z = np.zeros((0, 3))
+        return z, z.copy(), z.copy(), counts_per_kind
+    # stratified inverse CDF: u_k = (k + xi_k) / n, light = first cdf > u_k
+    cdf = np.cumsum(weight) / total
+    u = (np.arange(n) + rng.random(n)) / n
+    light = np.minimum(np.searchsorted(cdf, u, side="right"), len(weight) - 1)
+    # a zero-weight light can only be chosen through float rounding at the top
+    light = np.where(weight[light] > 0, light, np.flatnonzero(weight > 0)[-1])
+    p = weight / total
+    # Phi_l / (n p_l): every particle carries the same luminance total / n
+    power = phi[light] / (n * p[light])[:, None]
+    # index j of each particle among its light's c_l particles (sorted by light)
+    counts = np.bincount(light, minlength=len(weight))
+    start = np.cumsum(counts) - counts
+    j = np.arange(n) - start[light]
+    c = counts[light]
+    u1 = (j + rng.random(n)) / c                                      # stratified
+    shift = rng.random(len(weight))
+    u2 = np.mod(j * _INV_GOLDEN + shift[light], 1.0)                  # rotated golden sequence
+    g = group[light]
+
+    origin = np.empty((n, 3))
+    direction = np.empty((n, 3))
+    n_omni = scene.n_omni
+    n_orient = scene.n_oriented
+
+    sel = np.flatnonzero(g == 0)
+    if sel.size:
+        li = light[sel]
+        pos = scene.omni_position[li].astype(np.float64)
+        ch = scene.omni_spot_cos_half[li]
+        plain = ch < -1
+        d = np.empty((sel.size, 3))
+        # plain omni: uniform sphere, z = 1 - 2 u1, azimuth 2 pi u2 (Archimedes)
+        pl = np.flatnonzero(plain)
+        if pl.size:
+            z = 1.0 - 2.0 * u1[sel[pl]]
+            r = np.sqrt(np.maximum(0.0, 1.0 - z * z))
+            a = 2.0 * math.pi * u2[sel[pl]]
+            d[pl] = np.stack([r * np.cos(a), r * np.sin(a), z], axis=1)
+        sp = np.flatnonzero(~plain)
+        if sp.size:
+            ls = li[sp]
+            cz = _spot_cosines(u1[sel[sp]], scene.omni_spot_cos_half[ls], scene.omni_spot_blend[ls])
+            r = np.sqrt(np.maximum(0.0, 1.0 - cz * cz))
+            a = 2.0 * math.pi * u2[sel[sp]]
+            axis = scene.omni_spot_axis[ls].astype(np.float64)
+            axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+            t, b = _basis(axis)
+            d[sp] = (r * np.cos(a))[:, None] * t + (r * np.sin(a))[:, None] * b + cz[:, None] * axis
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        direction[sel] = d
+        origin[sel] = pos + offset * d
+        counts_per_kind["omni"] = int(sel.size)
+
+    sel = np.flatnonzero(g == 1)
+    if sel.size:
+        li = light[sel] - n_omni
+        nrm = scene.oriented_normal[li].astype(np.float64)
+        nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+        d = _cosine_directions(nrm, u1[sel], u2[sel])                 # pdf cos / pi
+        direction[sel] = d
+        origin[sel] = scene.oriented_position[li].astype(np.float64) + offset * d
+        counts_per_kind["oriented"] = int(sel.size)
+
+    sel = np.flatnonzero(g == 2)
+    if sel.size:
+        li = light[sel] - n_omni - n_orient
+        centre, radius = bounding_sphere(scene)
+        to_light = scene.directional_direction[li].astype(np.float64)
+        to_light /= np.linalg.norm(to_light, axis=1, keepdims=True)
+        x, y = concentric_disk(u1[sel], u2[sel])                      # uniform on the unit disk
+        t, b = _basis(to_light)
+        # disk of radius R perpendicular to d, centred at c + 1.01 R d:
+        # outside the bounding sphere, so every scene point lies in front of it
+        origin[sel] = (centre + (1.01 * radius + offset) * to_light
+                       + radius * (x[:, None] * t + y[:, None] * b))
+        direction[sel] = -to_light
+        counts_per_kind["directional"] = int(sel.size)
+    return origin, direction, power, counts_per_kind
+
+
+# --------------------------------------------------------------------------
+# particle tracing
+# --------------------------------------------------------------------------
+def _trace(scene, tracer, n, bounces, rng, russian_roulette, offset, geo_normals):
+    """Trace n particles for ``bounces`` diffuse bounces. Returns the VPL
+    arrays (float64 / int8) and per-batch statistics."""
+    origin, direction, power, per_kind = _emit(scene, n, rng, offset)
+    out_pos, out_nrm, out_int, out_bounce = [], [], [], []
+    per_bounce = []
+    for bounce in range(1, bounces + 1):
+        if origin.shape[0] == 0:
+            break
+        hits = tracer.intersect(origin.astype(np.float32), direction.astype(np.float32))
+        hit = np.flatnonzero((hits.tri >= 0) & np.isfinite(hits.t))
+        arriving = power[hit]
+        info = {"rays": int(origin.shape[0]), "hits": int(hit.size),
+                "flux_escaped": (power.sum(0) - arriving.sum(0)),
+                "flux_arriving": arriving.sum(0)}
+        tri = hits.tri[hit]
+        v = scene.tri_vertices[tri].astype(np.float64)                 # (H,3,3)
+        bu = hits.u[hit].astype(np.float64)[:, None]
+        bv = hits.v[hit].astype(np.float64)[:, None]
+        p = v[:, 0] + bu * (v[:, 1] - v[:, 0]) + bv * (v[:, 2] - v[:, 0])
+        ng = geo_normals[tri].astype(np.float64)
+        wi = direction[hit]
+        ng[(ng * wi).sum(1) > 0] *= -1                                 # face the incoming side
+        rho = scene.mat_diffuse[scene.tri_material[tri]].astype(np.float64)
+        reflected = rho * arriving                                     # flux leaving: rho Phi
+        info["flux_reflected"] = reflected.sum(0)
+        keep = np.flatnonzero(reflected.max(1) > 0)                    # black surfaces absorb
+        out_pos.append(p[keep])
+        out_nrm.append(ng[keep])
+        out_int.append(reflected[keep] / math.pi)                      # J = rho Phi / pi
+        out_bounce.append(np.full(keep.size, bounce, np.int8))
+        info["vpls"] = int(keep.size)
+        per_bounce.append(info)
+        if bounce == bounces:
+            break
+        # continue: cosine-weighted about the normal, power rho Phi (/ q)
+        p, ng, rho, reflected = p[keep], ng[keep], rho[keep], reflected[keep]
+        if russian_roulette:
+            q = np.clip(rho.max(1), 0.0, 1.0)                          # survival probability
+            live = np.flatnonzero(rng.random(q.size) < q)
+            reflected = reflected[live] / q[live][:, None]
+            p, ng = p[live], ng[live]
+        xi = rng.random((2, p.shape[0]))
+        direction = _cosine_directions(ng, xi[0], xi[1])
+        origin = p + offset * ng
+        power = reflected
+    cat = (lambda parts, shape: np.concatenate(parts) if parts else np.zeros(shape))
+    return (cat(out_pos, (0, 3)), cat(out_nrm, (0, 3)), cat(out_int, (0, 3)),
+            cat(out_bounce, (0,)).astype(np.int8), per_bounce, per_kind)
+
+
+def generate_vpls(scene, tracer, n_vpls: int, bounces: int = 1, seed: int = 0,
+                  russian_roulette: bool = True, max_particles: int | None = None,
+                  pilot_fraction: float = 0.125) -> VPLs:
+    """Instant radiosity (Keller 1997): about ``n_vpls`` VPLs for the
+    indirect light of up to ``bounces`` diffuse bounces of every light of
+    ``scene`` (omni and spot, oriented, directional), traced with ``tracer``
+    (a raytrace.Tracer over scene.tri_vertices). Deterministic for a seed.
+
+    russian_roulette: paths continue with probability min(1, max rho) (see
+    the module docstring); False: every path continues with power rho Phi.
+    max_particles: cap on the particles traced (default 64 * n_vpls), for
+    scenes where most particles escape.
+
+    Returns VPLs; ``stats`` holds n_vpls, n_target, n_particles, n_pilot,
+    particles_per_kind, per_bounce (list of dicts: rays, hits, vpls and the
+    RGB fluxes escaped / arriving / reflected of that bounce, W), power_vpls
+    (3,) (sum of pi J), russian_roulette, time_s.
+    """
+    t0 = time.perf_counter()
+    n_vpls = int(n_vpls)
+    bounces = int(bounces)
+    if bounces < 1:
+        raise ValueError(f"bounces: expected >= 1, got {bounces}")
+    powers = light_powers(scene)
+    emitted = sum(v.sum(0) for v in powers.values()).astype(np.float64)
+    stats = {"n_target": n_vpls, "bounces": bounces, "russian_roulette": bool(russian_roulette),
+             "n_particles": 0, "n_pilot": 0, "particles_per_kind": {}, "per_bounce": []}
+    if n_vpls <= 0 or not float(emitted @ _LUM64) > 0:
+        out = VPLs.empty(stats)
+        out.emitted_power = emitted
+        out.stats.update(n_vpls=0, power_vpls=np.zeros(3), time_s=time.perf_counter() - t0)
+        return out
+    max_particles = int(max_particles if max_particles is not None else 64 * n_vpls)
+    rng = np.random.default_rng(seed)
+    offset = shadow_offset(scene)
+    geo_normals = face_normals(scene.tri_vertices)
+
+    n_pilot = int(min(n_vpls, max(math.ceil(pilot_fraction * n_vpls), 256)))
+    batches = [(n_pilot, _trace(scene, tracer, n_pilot, bounces, rng, russian_roulette,
+                                offset, geo_normals))]
+    got = batches[0][1][0].shape[0]
+    per_particle = got / n_pilot
+    n_rest = 0
+    if got < n_vpls and per_particle > 0:
+        n_rest = int(round((n_vpls - got) / per_particle))
+        n_rest = max(0, min(n_rest, max_particles - n_pilot))
+        if n_rest > 0:
+            batches.append((n_rest, _trace(scene, tracer, n_rest, bounces, rng, russian_roulette,
+                                           offset, geo_normals)))
+    n_total = n_pilot + n_rest
+
+    # merge: each batch is unbiased for its own particle count; weight N_b / N
+    pos, nrm, inten, bnc = [], [], [], []
+    per_bounce = [dict(rays=0, hits=0, vpls=0, flux_escaped=np.zeros(3), flux_arriving=np.zeros(3),
+                       flux_reflected=np.zeros(3)) for _ in range(bounces)]
+    per_kind = {"omni": 0, "oriented": 0, "directional": 0}
+    for n_b, (p, nr, j, b, pb, pk) in batches:
+        w = n_b / n_total
+        pos.append(p)
+        nrm.append(nr)
+        inten.append(j * w)
+        bnc.append(b)
+        for k, v in pk.items():
+            per_kind[k] += v
+        for acc, info in zip(per_bounce, pb):
+            for key in ("rays", "hits", "vpls"):
+                acc[key] += info[key]
+            for key in ("flux_escaped", "flux_arriving", "flux_reflected"):
+                acc[key] = acc[key] + w * info[key]
+    position = np.ascontiguousarray(np.concatenate(pos), np.float32)
+    normal = np.concatenate(nrm)
+    normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
+    intensity64 = np.concatenate(inten)
+    out = VPLs(position=position,
+               normal=np.ascontiguousarray(normal, np.float32),
+               intensity=np.ascontiguousarray(intensity64, np.float32),
+               bounce=np.concatenate(bnc).astype(np.int8),
+               emitted_power=emitted, stats=stats)
+    stats.update(n_vpls=len(out), n_particles=n_total, n_pilot=n_pilot,
+                 particles_per_kind=per_kind, per_bounce=per_bounce,
+                 power_vpls=math.pi * intensity64.sum(0),
+                 time_s=time.perf_counter() - t0)
+    return out
+
+
+# --------------------------------------------------------------------------
+# clamping
+# --------------------------------------------------------------------------
+def clamp_distance(vpls: VPLs, scene, fraction: float = 0.02, mode: str = "diagonal") -> float:
+    """A suggested minimum distance d_min for clamping the VPLs' geometric
+    term G = cos cos / d^2 to cos cos / max(d^2, d_min^2).
+
+    mode "diagonal": fraction * the scene diagonal (the default 2%: the
+    clamped region is small against the room, the bias stays a few percent
+    of the indirect light; clamped_energy_fraction measures it).
+    mode "spacing": fraction * 50 * the mean VPL spacing sqrt(A / N), A the
+    area of the triangles with a non-black diffuse albedo (with the default
+    fraction, one mean spacing: below it the VPLs are seen as isolated
+    spikes rather than a smooth light distribution)."""
+    if mode == "diagonal":
+        return float(fraction) * scene.diagonal()
+    if mode == "spacing":
+        v = scene.tri_vertices.astype(np.float64)
+        area = 0.5 * np.linalg.norm(np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]), axis=1)
+        lit = scene.mat_diffuse[scene.tri_material].max(1) > 0
+        spacing = math.sqrt(float(area[lit].sum()) / max(len(vpls), 1))
+        return float(fraction) * 50.0 * spacing
+    raise ValueError(f"mode: expected 'diagonal' or 'spacing', got {mode!r}")
+
+
+def clamped_energy_fraction(points_position, points_normal, points_diffuse, vpls: VPLs, tracer,
+                            d_min: float, offset: float | None = None,
+                            block_pairs: int = 1 << 20) -> float:
+    """Fraction of the VPLs' exact diffuse contribution at P shading points
+    that clamping G to 1/max(d^2, d_min^2) removes (luminance-weighted):
+
+        C_pv   = rho_p / pi * max(0, n_p . w) * max(0, n_v . -w) * V_pv * J_v / d^2
+        C'_pv  = same with 1 / max(d^2, d_min^2)
+        return   sum lum(C - C') / sum lum(C)          (0 when sum C = 0)
+
+    Every (point, VPL) pair, one shadow ray each where C > 0, vectorised in
+    blocks of about ``block_pairs`` pairs. points_position (P,3),
+    points_normal (P,3) unit (facing the viewer; also the shadow-ray offset
+    direction), points_diffuse (P,3) rho_d. offset: shadow rays start that
+    far along the normal and stop that short of the VPL (default 1e-4 of the
+    diagonal of the points' and VPLs' bounds, like shadow.shadow_offset).
+    """
+    x = np.asarray(points_position, np.float32).reshape(-1, 3)
+    nx = np.asarray(points_normal, np.float32).reshape(-1, 3)
+    rho = np.asarray(points_diffuse, np.float64).reshape(-1, 3)
+    n_p, n_v = x.shape[0], len(vpls)
+    if n_p == 0 or n_v == 0:
+        return 0.0
+    if offset is None:
+        both = np.concatenate([x, vpls.position]).astype(np.float64)
+        offset = 1e-4 * max(float(np.linalg.norm(both.max(0) - both.min(0))), 1e-3)
+    offset = np.float32(offset)
+    d_min2 = float(d_min) ** 2
+    # K_pv = sum_c w_c rho_pc J_vc / pi: luminance of the colour product (P,N)
+    j = vpls.intensity.astype(np.float64)
+    rows = max(1, int(block_pairs) // n_v)
+    total = 0.0
+    removed = 0.0
+    for a in range(0, n_p, rows):
+        b = min(n_p, a + rows)
+        k = ((rho[a:b] * _LUM64) @ j.T / math.pi).ravel()                 # (B*N,)
+        w = (vpls.position[None, :, :] - x[a:b, None, :]).reshape(-1, 3)  # x -> VPL
+        d2 = np.einsum("ij,ij->i", w, w)
+        d = np.sqrt(d2)
+        inv_d = np.divide(1.0, d, out=np.zeros_like(d), where=d > 0)
+        w *= inv_d[:, None]
+        cos_p = np.einsum("ij,ij->i", np.repeat(nx[a:b], n_v, axis=0), w)
+        cos_v = -np.einsum("ij,ij->i", np.tile(vpls.normal, (b - a, 1)), w)
+        cc = np.maximum(cos_p, 0) * np.maximum(cos_v, 0) * k
+        live = np.flatnonzero((cc > 0) & (d > 0))
+        if live.size == 0:
+            continue
+        pt = a + live // n_v
+        origin = x[pt] + offset * nx[pt]
+        tfar = np.maximum(d[live] - 2 * offset, 0)
+        blocked = tracer.occluded(origin, w[live], tfar)
+        vis = live[~blocked]
+        cc_v = cc[vis].astype(np.float64)
+        d2_v = d2[vis].astype(np.float64)
+        exact = cc_v / d2_v                                                # G = cos cos / d^2
+        clamped = cc_v / np.maximum(d2_v, d_min2)                          # clamped G
+        total += float(exact.sum())
+        removed += float((exact - clamped).sum())
+    return removed / total if total > 0 else 0.0
