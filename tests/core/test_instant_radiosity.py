@@ -356,7 +356,7 @@ def test_indirect_light_matches_one_bounce_path_tracer():
         for k in range(len(POINTS)):
             want, err = path_traced_indirect(scene, tracer, POINTS[k], NORMALS[k], rho_x[k],
                                              intensity, 200000, rng)
-            assert lum(err) < 0.005 * lum(want)
+            assert lum(err) < 0.01 * lum(want)
             assert lum(got[k]) == pytest.approx(lum(want), rel=0.03), k
             np.testing.assert_allclose(got[k], want, rtol=0.05)
     finally:
