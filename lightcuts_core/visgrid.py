@@ -23,9 +23,13 @@ are the extreme points of the cell's surface: for a planar convex piece and
 one convex occluder the shadow is convex, so if any point of the piece is
 lit, one of its vertices is. Cluttered cells get more points:
 S_c = clip(points_per_triangle * (triangle pieces in c), points_per_cell,
-max_points_per_cell) (defaults 2, 32, 256). Lights of a node: its
-representative and L-1 = 15 lights, one per stratum of the node's lights in
-depth-first order (spatially coherent), drawn afresh per pair.
+max_points_per_cell) (defaults 2, 32, 256). Lights of a node (L = 16): its
+representative, its 8 extreme lights (largest dot(y, u) over the node's
+lights for the 8 box diagonals u = (+-1, +-1, +-1), found bottom-up: the
+analogue of the clipped vertices, since for one convex occluder a point that
+sees any light of a cluster sees a vertex of the cluster's hull) and 7
+random lights, one per stratum of the node's lights in depth-first order
+(spatially coherent), drawn afresh per pair.
 
 Each ray starts at x_i + s * n_i * eps, n_i the triangle's geometric normal,
 s = sign(dot(n_i, y_j - x_i)) (for a directional light: dot(n_i, d_j)) and
@@ -39,9 +43,11 @@ This can mark a node invisible that some point of the cell does see (light
 leaking through a gap onto a small part of the cell, a light of the node no
 sample hit): its effect on the image error must be measured against the
 exact reference. ``false_invisible_rate`` measures how often it happens with
-fresh points and lights (``python -m lightcuts_core.visgrid``): about 0.1-0.3 %
-of the marked pairs in the partition room and the point-light room, about
-1.2 % in the cluttered conference room (floor under tables and chairs). Cells
+fresh points and lights (``python -m lightcuts_core.visgrid``; 4000 marked
+pairs, 128 fresh points x 16 lights each): about 0.1 % of the marked pairs in
+the partition room and the point-light room and 1.4 % in the cluttered
+conference room (floor under tables and chairs), where a false pair is seen
+from about 2 % of its cell's points (0.03 % of all checked (pair, point)). Cells
 with no surface sample get no entry (``cell_of`` gives -1 there): nothing is
 ever invisible from them.
 
@@ -96,6 +102,7 @@ DEFAULT_PARAMS = dict(
     max_points_per_cell=256,  # most points per cell (cluttered cells)
     points_per_triangle=2,   # S_c = clip(2 * triangle pieces in the cell, S, max)
     lights_per_node=16,      # L sample lights per node (representative + L-1)
+    extreme_lights=8,        # of which the node's extreme lights along the 8 box diagonals
     oversample=1.0,          # area samples drawn per cell ~ oversample * S
     min_cell_points=1,       # cells with fewer surface samples get no entry
     seed=0,
@@ -358,14 +365,46 @@ def _clear_rays(tracer, x, n, target, is_dir, eps, chunk_rays):
     return out
 
 
-def _sample_positions(layout, nodes, j, n_lights_per_node, rng):
+# Directions for the extreme lights of a node: the 8 box diagonals, then the
+# 6 axes (order of use when fewer sample lights are asked for).
+EXTREME_DIRECTIONS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]
+                              + [[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]],
+                              np.float64)
+
+
+def node_extremes(forest, layout, target, directions=EXTREME_DIRECTIONS):
+    """(K, D) int64: for every node and direction u_d the depth-first position
+    of the node's light with the largest dot(y, u_d) (y the light's position
+    or direction), bottom-up: ext(k) = the better of ext(shared), ext(other).
+    These approximate the vertices of the convex hull of the node's lights:
+    for one convex occluder, if a point sees any light of a convex cluster it
+    sees one of the hull's vertices."""
+    n_nodes = forest.rep.shape[0]
+    proj = target.astype(np.float64) @ directions.T                  # (n_leaves, D)
+    ext = np.zeros((n_nodes, directions.shape[0]), np.int64)
+    leaves = np.flatnonzero(forest.leaf)
+    ext[leaves] = layout.start[leaves][:, None]
+    cols = np.arange(directions.shape[0])
+    for level in reversed(layout.levels):
+        inner = level[~forest.leaf[level]]
+        a, b = ext[forest.shared[inner]], ext[forest.other[inner]]
+        ext[inner] = np.where(proj[a, cols] >= proj[b, cols], a, b)
+    return ext
+
+
+def _sample_positions(layout, extremes, nodes, j, n_lights_per_node, rng):
     """Depth-first light positions (R,) for sample index j (R,) of nodes (R,):
-    j = 0 is the representative, j >= 1 a random light of stratum j-1 of
-    L-1 strata over the node's depth-first range."""
+    j = 0 is the representative, j = 1..E the node's extreme lights
+    (extremes (K, E), E = min(D, L - 1)), j > E a random light of stratum
+    j - 1 - E of the L - 1 - E strata over the node's depth-first range."""
+    n_ext = extremes.shape[1]
     start, count = layout.start[nodes], layout.count[nodes]
-    strata = max(n_lights_per_node - 1, 1)
-    u = (np.maximum(j - 1, 0) + rng.random(nodes.size)) / strata
+    strata = max(n_lights_per_node - 1 - n_ext, 1)
+    u = (np.maximum(j - 1 - n_ext, 0) + rng.random(nodes.size)) / strata
     pos = start + np.minimum((u * count).astype(np.int64), count - 1)
+    if n_ext:
+        e = extremes[nodes, np.clip(j - 1, 0, n_ext - 1)]
+        pos = np.where((j >= 1) & (j <= n_ext), e, pos)
     return np.where(j == 0, layout.rep_pos[nodes], pos)
 
 
@@ -493,6 +532,8 @@ class VisibilityGrid:
         marks = np.zeros((n_cells, tested.size), bool)
 
         L = p["lights_per_node"]
+        n_ext = min(p["extreme_lights"], L - 1, EXTREME_DIRECTIONS.shape[0])
+        extremes = node_extremes(forest, layout, target, EXTREME_DIRECTIONS[:n_ext])
         rays = pairs_traced = 0
         pc = np.repeat(np.arange(n_cells, dtype=np.int64), len(forest.roots))
         pn = np.tile(np.asarray(forest.roots, np.int64), n_cells)
@@ -504,7 +545,7 @@ class VisibilityGrid:
             q = np.flatnonzero(need)
             pairs_traced += q.size
             vis_q, wit_q, n_rays = _test_pairs(tracer, pts_flat, nrms_flat, cell_off, pc[q], pn[q], layout,
-                                               target, is_dir, L, eps, p["chunk_rays"], rng)
+                                               extremes, target, is_dir, L, eps, p["chunk_rays"], rng)
             rays += n_rays
             visible = ~need
             visible[q] = vis_q
@@ -616,6 +657,7 @@ def _resolve_params(params: dict) -> dict:
         elif v is not None:
             p[name] = float(v) if name == "cell_size" else int(v)
     for name in ("max_cells", "max_depth", "points_per_cell", "max_points_per_cell", "points_per_triangle",
+                 "extreme_lights",
                  "lights_per_node", "min_cell_points",
                  "seed", "chunk_rays"):
         p[name] = int(p[name])
@@ -708,7 +750,7 @@ def _deepest_tested(forest, layout, tested_index):
     return out
 
 
-def _test_pairs(tracer, pts_flat, nrms_flat, cell_off, cell, node, layout, target, is_dir, L, eps,
+def _test_pairs(tracer, pts_flat, nrms_flat, cell_off, cell, node, layout, extremes, target, is_dir, L, eps,
                 chunk_rays, rng):
     """Sampled visibility of pairs cell (P,), node (P,): S_c * L rays each
     (S_c = cell_off[c+1] - cell_off[c] points of the cell, L lights of the
@@ -740,7 +782,7 @@ def _test_pairs(tracer, pts_flat, nrms_flat, cell_off, cell, node, layout, targe
             k = m // L
             i = (k + rot_i[r_pair]) % n_pts[r_pair]
             j = (m + k + rot_j[r_pair]) % L
-            lpos = _sample_positions(layout, node[r_pair], j, L, rng)
+            lpos = _sample_positions(layout, extremes, node[r_pair], j, L, rng)
             flat = cell_off[cell[r_pair]] + i
             clear = _clear_rays(tracer, pts_flat[flat], nrms_flat[flat], target[lpos], is_dir[lpos], eps,
                                 max(r_pair.size, 1))
@@ -768,7 +810,10 @@ def false_invisible_rate(grid: VisibilityGrid, scene, forest, tracer, n_pairs: i
     the node (its representative and uniform random ones), every point x
     every light traced. A pair with any clear ray is a false invisible.
 
-    Returns dict(checked, false, rate = false / checked, rays, clear_rays)."""
+    Returns dict(checked, false, rate = false / checked, point_rate (the
+    fraction of checked (pair, point) combinations where the point sees a
+    sampled light: how much of the cells' surface is wrong), rays,
+    clear_rays)."""
     rng = np.random.default_rng(seed)
     layout = ForestLayout.of(forest)
     target, is_dir = light_targets(scene, forest, layout)
@@ -794,20 +839,24 @@ def false_invisible_rate(grid: VisibilityGrid, scene, forest, tracer, n_pairs: i
     nodes = grid.tested_nodes[tn_m].astype(np.int64)
     n = cell_m.size
     # rays: pair x point x light
+    # points (n, points): uniform among the cell's fresh samples
+    k_pt = (rng.random((n, points)) * count[cell_m][:, None]).astype(np.int64)
+    pt_sample = first[cell_m][:, None] + k_pt
+    # lights (n, lights): the representative and uniform random lights
+    u = rng.random((n, lights))
+    lp = layout.start[nodes][:, None] + np.minimum((u * layout.count[nodes][:, None]).astype(np.int64),
+                                                   layout.count[nodes][:, None] - 1)
+    lp[:, 0] = layout.rep_pos[nodes]
     r_pair = np.repeat(np.arange(n), points * lights)
-    k_pt = rng.integers(0, 1 << 62, r_pair.size) % count[cell_m][r_pair]
-    sample = first[cell_m][r_pair] + k_pt
-    k_light = np.tile(np.arange(lights), n * points)
-    u = rng.random(r_pair.size)
-    nd = nodes[r_pair]
-    lpos = np.where(k_light == 0, layout.rep_pos[nd],
-                    layout.start[nd] + np.minimum((u * layout.count[nd]).astype(np.int64),
-                                                  layout.count[nd] - 1))
+    sample = np.repeat(pt_sample.reshape(-1), lights)
+    lpos = np.repeat(lp[:, None, :], points, axis=1).reshape(-1)
     clear = _clear_rays(tracer, pos[sample].astype(np.float32), nrm[sample].astype(np.float32), target[lpos],
                         is_dir[lpos], eps, 1 << 20)
-    false_pair = np.bincount(r_pair[clear], minlength=n) > 0
+    seeing = clear.reshape(n, points, lights).any(axis=2)              # (pair, point) sees a light
+    false_pair = seeing.any(axis=1)
     return dict(checked=int(n), false=int(false_pair.sum()), rate=float(false_pair.mean()) if n else 0.0,
-                rays=int(r_pair.size), clear_rays=int(clear.sum()))
+                point_rate=float(seeing.mean()) if n else 0.0, rays=int(r_pair.size),
+                clear_rays=int(clear.sum()))
 
 
 def _main():  # pragma: no cover - measurement script
@@ -823,6 +872,8 @@ def _main():  # pragma: no cover - measurement script
     ap.add_argument("--points", type=int, default=DEFAULT_PARAMS["points_per_cell"])
     ap.add_argument("--lights", type=int, default=DEFAULT_PARAMS["lights_per_node"])
     ap.add_argument("--check", type=int, default=4000, help="marked pairs to verify (0: none)")
+    ap.add_argument("--check-points", type=int, default=32, help="fresh points per verified pair")
+    ap.add_argument("--check-lights", type=int, default=16, help="lights per verified pair")
     ap.add_argument("--scenes", nargs="*", default=["partition", "room", "conference"])
     args = ap.parse_args()
     makers = {
@@ -844,8 +895,10 @@ def _main():  # pragma: no cover - measurement script
                     f"({s['sample_seconds']:.2f} s samples) {s['rays'] / 1e6:.2f} Mrays | invisible "
                     f"{s['invisible_fraction']:.1%} of {s['pairs']} pairs")
             if args.check:
-                chk = false_invisible_rate(grid, scene, forest, tracer, n_pairs=args.check)
-                line += f" | false-invisible {chk['false']}/{chk['checked']} = {chk['rate']:.3%}"
+                chk = false_invisible_rate(grid, scene, forest, tracer, n_pairs=args.check,
+                                           points=args.check_points, lights=args.check_lights)
+                line += (f" | false-invisible {chk['false']}/{chk['checked']} = {chk['rate']:.3%} of pairs, "
+                         f"{chk['point_rate']:.4%} of (pair, point)")
             print(line, flush=True)
         tracer.close()
 

@@ -12,10 +12,10 @@ from lightcuts_core.visgrid import ForestLayout, VisibilityGrid, false_invisible
 
 # The build is a SAMPLED test (see lightcuts_core.visgrid): a node can be
 # marked invisible although a point of the cell sees one of its lights. On
-# fresh points and lights we measure ~0.1 % of the marked pairs (a single
-# clear ray out of 32 x 16, at penumbra edges crossing a cell); 0.5 % is the
-# bound asserted (the brief's budget), well above the measurement noise of
-# 4000 checked pairs.
+# 4000 marked pairs, each checked with 128 fresh points x 16 lights, we
+# measure 0.05-0.1 % of the pairs in these two rooms (a few rays at penumbra
+# edges crossing a cell); 0.5 % is the bound asserted (the brief's budget),
+# well above the counting noise of 4000 pairs (~3 expected false pairs).
 MAX_FALSE_RATE = 0.005
 
 
@@ -70,7 +70,7 @@ def test_partition_room_marks_many_pairs(partition):
 def test_false_invisible_rate(name, request):
     scene, forest, tracer, grid = request.getfixturevalue(name)
     assert grid.stats["invisible_pairs"] > 0
-    chk = false_invisible_rate(grid, scene, forest, tracer, n_pairs=4000, points=32, lights=16, seed=777)
+    chk = false_invisible_rate(grid, scene, forest, tracer, n_pairs=4000, points=128, lights=16, seed=777)
     assert chk["checked"] >= 3000
     assert chk["rate"] <= MAX_FALSE_RATE, (
         f"{name}: {chk['false']} of {chk['checked']} pairs marked invisible see a light from fresh "
@@ -215,3 +215,18 @@ def test_clipped_pieces_cover_each_triangle():
     c_lo = (lo + ijk * cell_size)[:, None, :] - 1e-9
     c_hi = (lo + (ijk + 1) * cell_size)[:, None, :] + 1e-9
     assert np.all(((poly >= c_lo) & (poly <= c_hi)).all(2) | ~valid[:, :, None].squeeze(2))
+
+
+def test_node_extremes_maximise_the_projection(partition):
+    from lightcuts_core.visgrid import EXTREME_DIRECTIONS, light_targets, node_extremes
+
+    scene, forest, _, _ = partition
+    layout = ForestLayout.of(forest)
+    target, _ = light_targets(scene, forest, layout)
+    ext = node_extremes(forest, layout, target)
+    rng = np.random.default_rng(0)
+    for node in rng.choice(forest.rep.size, 40, replace=False):
+        a, n = int(layout.start[node]), int(layout.count[node])
+        proj = target[a:a + n].astype(np.float64) @ EXTREME_DIRECTIONS.T
+        assert np.all((ext[node] >= a) & (ext[node] < a + n))
+        assert np.allclose(proj[ext[node] - a, np.arange(EXTREME_DIRECTIONS.shape[0])], proj.max(0))
