@@ -29,7 +29,8 @@ lights for the 8 box diagonals u = (+-1, +-1, +-1), found bottom-up: the
 analogue of the clipped vertices, since for one convex occluder a point that
 sees any light of a cluster sees a vertex of the cluster's hull) and 7
 random lights, one per stratum of the node's lights in depth-first order
-(spatially coherent), drawn afresh per pair.
+(spatially coherent), drawn afresh per pair. Directional nodes get 15 random
+lights and no extremes (a window shows an interior patch of the sky).
 
 Each ray starts at x_i + s * n_i * eps, n_i the triangle's geometric normal,
 s = sign(dot(n_i, y_j - x_i)) (for a directional light: dot(n_i, d_j)) and
@@ -89,7 +90,7 @@ import numpy as np
 from . import cache as _cache
 from .shadow import shadow_offset
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2          # bump when the build changes its result for the same parameters
 CACHE_TAG = f"lightcuts-visgrid-v{FORMAT_VERSION}"
 
 # Build parameters and their defaults (the cache key holds all of them).
@@ -392,18 +393,19 @@ def node_extremes(forest, layout, target, directions=EXTREME_DIRECTIONS):
     return ext
 
 
-def _sample_positions(layout, extremes, nodes, j, n_lights_per_node, rng):
+def _sample_positions(layout, extremes, use_ext, nodes, j, n_lights_per_node, rng):
     """Depth-first light positions (R,) for sample index j (R,) of nodes (R,):
     j = 0 is the representative, j = 1..E the node's extreme lights
-    (extremes (K, E), E = min(D, L - 1)), j > E a random light of stratum
-    j - 1 - E of the L - 1 - E strata over the node's depth-first range."""
-    n_ext = extremes.shape[1]
+    (extremes (K, E)) where use_ext[node] (E = 0 elsewhere), j > E a random
+    light of stratum j - 1 - E of the L - 1 - E strata over the node's
+    depth-first range."""
+    n_ext = np.where(use_ext[nodes], extremes.shape[1], 0)
     start, count = layout.start[nodes], layout.count[nodes]
-    strata = max(n_lights_per_node - 1 - n_ext, 1)
+    strata = np.maximum(n_lights_per_node - 1 - n_ext, 1)
     u = (np.maximum(j - 1 - n_ext, 0) + rng.random(nodes.size)) / strata
     pos = start + np.minimum((u * count).astype(np.int64), count - 1)
-    if n_ext:
-        e = extremes[nodes, np.clip(j - 1, 0, n_ext - 1)]
+    if extremes.shape[1]:
+        e = extremes[nodes, np.clip(j - 1, 0, extremes.shape[1] - 1)]
         pos = np.where((j >= 1) & (j <= n_ext), e, pos)
     return np.where(j == 0, layout.rep_pos[nodes], pos)
 
@@ -534,6 +536,10 @@ class VisibilityGrid:
         L = p["lights_per_node"]
         n_ext = min(p["extreme_lights"], L - 1, EXTREME_DIRECTIONS.shape[0])
         extremes = node_extremes(forest, layout, target, EXTREME_DIRECTIONS[:n_ext])
+        # Not for directional lights: the sky seen through a window is an
+        # interior patch of directions, found by the random samples (measured:
+        # 5x more false-invisible points with extremes on room_with_mixed_lights).
+        use_ext = forest.kind != 2
         rays = pairs_traced = 0
         pc = np.repeat(np.arange(n_cells, dtype=np.int64), len(forest.roots))
         pn = np.tile(np.asarray(forest.roots, np.int64), n_cells)
@@ -545,7 +551,8 @@ class VisibilityGrid:
             q = np.flatnonzero(need)
             pairs_traced += q.size
             vis_q, wit_q, n_rays = _test_pairs(tracer, pts_flat, nrms_flat, cell_off, pc[q], pn[q], layout,
-                                               extremes, target, is_dir, L, eps, p["chunk_rays"], rng)
+                                               extremes, use_ext, target, is_dir, L, eps, p["chunk_rays"],
+                                               rng)
             rays += n_rays
             visible = ~need
             visible[q] = vis_q
@@ -750,8 +757,8 @@ def _deepest_tested(forest, layout, tested_index):
     return out
 
 
-def _test_pairs(tracer, pts_flat, nrms_flat, cell_off, cell, node, layout, extremes, target, is_dir, L, eps,
-                chunk_rays, rng):
+def _test_pairs(tracer, pts_flat, nrms_flat, cell_off, cell, node, layout, extremes, use_ext, target, is_dir,
+                L, eps, chunk_rays, rng):
     """Sampled visibility of pairs cell (P,), node (P,): S_c * L rays each
     (S_c = cell_off[c+1] - cell_off[c] points of the cell, L lights of the
     node), in rounds of 1, 2, 4, ... rays per still-undecided pair; a pair is
@@ -782,7 +789,7 @@ def _test_pairs(tracer, pts_flat, nrms_flat, cell_off, cell, node, layout, extre
             k = m // L
             i = (k + rot_i[r_pair]) % n_pts[r_pair]
             j = (m + k + rot_j[r_pair]) % L
-            lpos = _sample_positions(layout, extremes, node[r_pair], j, L, rng)
+            lpos = _sample_positions(layout, extremes, use_ext, node[r_pair], j, L, rng)
             flat = cell_off[cell[r_pair]] + i
             clear = _clear_rays(tracer, pts_flat[flat], nrms_flat[flat], target[lpos], is_dir[lpos], eps,
                                 max(r_pair.size, 1))
