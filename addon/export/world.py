@@ -1,4 +1,5 @@
-"""Blender world -> background colour + a uniform sky of directional lights.
+"""Blender world -> background colour + directional lights (uniform sky or
+an importance-sampled environment map).
 
 ``export_world(depsgraph, budget, seed) -> (world_color (3,) float32, arrays,
 warnings)``; ``arrays`` holds ``directional_direction`` (N,3) and
@@ -14,21 +15,44 @@ under the world only):
   ``use_nodes`` off (measured: 0.05, not world.color). So ``world.color`` is
   used only for a world without a node tree; a node tree without an active
   World Output renders black in Cycles (measured 0.0) and so does it here.
-- Anything else -- an Environment or Sky Texture, a linked Strength, a Mix
-  Shader -- becomes a warning naming the node, and the sky is the mean colour
-  (the image's mean for an Environment Texture with a loaded image, else the
-  socket's default colour) x strength.
-- Light: ``lightcuts_core.conversions.uniform_sky_to_directional`` over the
-  whole sphere (``budget`` directions, each L * 4 pi / budget W/m^2), so a
-  plane gets pi L from its upper hemisphere. Strength 0 or a black colour:
-  no lights.
+- Environment map: the shader's Color fed (through reroutes, and optionally a
+  Mix Color node in Multiply mode with a constant colour and an unlinked
+  factor) by an Environment Texture in Equirectangular projection with an
+  image, whose Vector is unlinked, or comes from a Texture Coordinate node's
+  Generated / Object output (no object set), directly or through a Mapping
+  node (any vector type; only its rotation is used: a location or a
+  non-uniform / negative scale gets a warning and is ignored). The pixels are
+  read with ``image.pixels.foreach_get``: float images are linear already
+  (Blender linearises float buffers on load); byte images hold the file's
+  values, converted with the sRGB curve for the sRGB colour space, kept for
+  Non-Color / linear spaces (others: sRGB curve + warning). Alpha is ignored.
+  The map (x Strength x the Multiply colour) becomes
+  ``lightcuts_core.envmap.envmap_to_directional`` lights (``budget``
+  samples, merged per pixel, so at most ``budget`` lights), rotated by the
+  inverse of the Mapping's lookup (lookup = R(euler XYZ) for POINT / VECTOR /
+  NORMAL, R^T for TEXTURE; verified: tests/data/env_check_convention.py).
+  Each pixel is a constant patch (Cycles interpolates Linear / Cubic: the
+  difference is below a pixel). The camera-visible background is the
+  solid-angle weighted mean of the map (the core has only a uniform
+  background): by design, no warning.
+- Anything else -- a Sky Texture, another projection, a linked Strength, a
+  Mix Shader -- becomes a warning naming the node, and the sky is the mean
+  colour (the image's mean for an Environment Texture with a loaded image,
+  else the socket's default colour) x strength.
+- Uniform light: ``lightcuts_core.conversions.uniform_sky_to_directional``
+  over the whole sphere (``budget`` directions, each L * 4 pi / budget W/m^2),
+  so a plane gets pi L from its upper hemisphere. Strength 0 or a black
+  colour: no lights.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from lightcuts_core import conversions
+from lightcuts_core import conversions, envmap
+
+# colour spaces of byte images whose values are used as they are
+LINEAR_SPACES = ("Non-Color", "Linear Rec.709", "scene_linear", "Linear", "Raw")
 
 
 def _empty():
@@ -63,28 +87,43 @@ def _follow(socket):
     return None, None
 
 
-def _image_mean(image):
-    """Mean RGB of an image's pixels, or None when it has none loaded."""
+def _srgb_to_linear(c):
+    c = np.asarray(c, np.float32)
+    return np.where(c <= 0.04045, c / 12.92, ((np.maximum(c, 0.04045) + 0.055) / 1.055) ** 2.4).astype(np.float32)
+
+
+def _image_pixels(image, label, warnings):
+    """(H, W, 3) float32 linear RGB of an image, row 0 at the top, or None
+    when it has no pixels (loading failed, missing file)."""
     try:
         w, h = image.size[:]
-        if w * h == 0:
-            return None
         channels = image.channels
+        if w * h == 0 or channels < 1:
+            return None
         buf = np.empty(w * h * channels, np.float32)
         image.pixels.foreach_get(buf)
-        px = buf.reshape(-1, channels)
-        return px[:, :3].mean(0).astype(np.float64) if channels >= 3 else np.repeat(px[:, :1].mean(), 3)
     except Exception:  # noqa: BLE001 -- unreadable image: the caller warns
         return None
+    px = buf.reshape(h, w, channels)[::-1]          # Blender's rows run bottom-up
+    rgb = px[..., :3] if channels >= 3 else np.repeat(px[..., :1], 3, axis=-1)
+    if not image.is_float:
+        space = image.colorspace_settings.name
+        if space not in LINEAR_SPACES:
+            if space != "sRGB":
+                warnings.append(f"World: {label}: image '{image.name}' colour space '{space}' is not "
+                                f"supported for byte images: decoded as sRGB")
+            rgb = _srgb_to_linear(rgb)
+    return np.ascontiguousarray(rgb, np.float32)
 
 
-def _colour_input(socket, label, warnings):
-    """Value of a Color input: its default, or an approximation with a
-    warning when it is linked."""
-    node, _ = _follow(socket)
-    if node is None:
-        return np.array(socket.default_value[:3], np.float64)
-    mean = None
+def _image_mean(image):
+    """Mean RGB of an image's pixels (linear), or None when it has none loaded."""
+    px = _image_pixels(image, "", [])
+    return None if px is None else px.reshape(-1, 3).mean(0).astype(np.float64)
+
+
+def _fallback_colour(socket, node, label, warnings):
+    """Mean colour of an unsupported linked Color input, with a warning."""
     if node.bl_idname == "ShaderNodeTexEnvironment" and node.image is not None:
         mean = _image_mean(node.image)
         if mean is not None:
@@ -98,6 +137,115 @@ def _colour_input(socket, label, warnings):
     return mean
 
 
+def _colour_input(socket, label, warnings):
+    """Value of a Color input: its default, or an approximation with a
+    warning when it is linked."""
+    node, _ = _follow(socket)
+    if node is None:
+        return np.array(socket.default_value[:3], np.float64)
+    return _fallback_colour(socket, node, label, warnings)
+
+
+def _multiply_node(node):
+    """(the linked colour input socket, multiplier (3,)) of a Mix Color node
+    in Multiply mode whose other colour and factor are constants, else None.
+    mix(A, A * B, f) = A * (1 - f + f B)."""
+    if node.bl_idname == "ShaderNodeMix":
+        if getattr(node, "data_type", "") != "RGBA" or getattr(node, "blend_type", "") != "MULTIPLY" \
+                or getattr(node, "clamp_result", False):
+            return None
+        sockets = {s.identifier: s for s in node.inputs}
+        fac, a, b = sockets.get("Factor_Float"), sockets.get("A_Color"), sockets.get("B_Color")
+    elif node.bl_idname == "ShaderNodeMixRGB":
+        if getattr(node, "blend_type", "") != "MULTIPLY" or getattr(node, "use_clamp", False):
+            return None
+        fac, a, b = node.inputs.get("Fac"), node.inputs.get("Color1"), node.inputs.get("Color2")
+    else:
+        return None
+    if fac is None or a is None or b is None or fac.is_linked or a.is_linked == b.is_linked:
+        return None
+    f = float(fac.default_value)
+    if getattr(node, "clamp_factor", True):
+        f = min(max(f, 0.0), 1.0)
+    linked, constant = (a, b) if a.is_linked else (b, a)
+    c = np.array(constant.default_value[:3], np.float64)
+    return linked, 1.0 - f + f * c
+
+
+def _mapping_lookup(node, warnings):
+    """Lookup matrix (3,3) of a Mapping node (texture vector = M @ world
+    direction): R(euler XYZ) for POINT / VECTOR / NORMAL, R^T for TEXTURE."""
+    from mathutils import Euler
+    vector_type = node.vector_type
+    inputs = {s.identifier: s for s in node.inputs}
+    for key in ("Location", "Rotation", "Scale"):
+        sock = inputs.get(key)
+        if sock is not None and sock.is_linked:
+            warnings.append(f"World: Mapping '{node.name}' {key} is linked, not supported: using its value")
+    loc = inputs.get("Location")
+    if loc is not None and vector_type in ("POINT", "TEXTURE") and np.any(np.abs(loc.default_value[:]) > 1e-9):
+        warnings.append(f"World: Mapping '{node.name}' Location is not supported for an environment "
+                        f"(directions only): ignored")
+    scale = inputs.get("Scale")
+    if scale is not None:
+        sc = np.array(scale.default_value[:3], np.float64)
+        if not (np.all(sc > 0) and np.ptp(sc) <= 1e-6 * sc.max()):
+            warnings.append(f"World: Mapping '{node.name}' Scale ({sc[0]:.4g}, {sc[1]:.4g}, {sc[2]:.4g}) "
+                            f"is not supported for an environment (only a uniform positive scale): ignored")
+    rot = inputs.get("Rotation")
+    if rot is None:
+        return np.eye(3)
+    r = np.array(Euler(rot.default_value[:3], "XYZ").to_matrix(), np.float64)
+    return r.T if vector_type == "TEXTURE" else r
+
+
+def _environment_lookup(env, warnings):
+    """Lookup matrix (3,3) of an Environment Texture's Vector input."""
+    node, out = _follow(env.inputs["Vector"])
+    lookup = np.eye(3)
+    if node is None:
+        return lookup
+    if node.bl_idname == "ShaderNodeMapping":
+        lookup = _mapping_lookup(node, warnings)
+        mapping = node
+        node, out = _follow(node.inputs["Vector"])
+        if node is None:
+            warnings.append(f"World: Mapping '{mapping.name}' has no Vector input: using the "
+                            f"view direction (Generated)")
+            return lookup
+    if node.bl_idname == "ShaderNodeTexCoord" and out is not None and out.name in ("Generated", "Object") \
+            and getattr(node, "object", None) is None:
+        return lookup
+    warnings.append(f"World: Environment Texture '{env.name}' vector comes from node '{node.name}' "
+                    f"({node.bl_idname}{', ' + out.name if out is not None else ''}), not supported: "
+                    f"using the view direction (Generated)")
+    return lookup
+
+
+def _environment(socket, label, warnings):
+    """An environment map feeding a Color input: dict(image (H,W,3) linear,
+    multiplier (3,), lookup (3,3), node), or None when the input is not
+    (supported as) one."""
+    node, out = _follow(socket)
+    if node is None:
+        return None
+    multiplier = np.ones(3)
+    mult = _multiply_node(node)
+    if mult is not None:
+        inner, inner_out = _follow(mult[0])
+        if inner is not None and inner.bl_idname == "ShaderNodeTexEnvironment":
+            node, out, multiplier = inner, inner_out, mult[1]
+    if node.bl_idname != "ShaderNodeTexEnvironment" or node.image is None:
+        return None
+    if out is None or out.name != "Color" or getattr(node, "projection", "EQUIRECTANGULAR") != "EQUIRECTANGULAR":
+        return None
+    image = _image_pixels(node.image, f"{label} Environment Texture '{node.name}'", warnings)
+    if image is None:
+        return None
+    return {"image": image, "multiplier": multiplier, "lookup": _environment_lookup(node, warnings),
+            "node": node}
+
+
 def _float_input(socket, label, warnings):
     node, _ = _follow(socket)
     value = float(socket.default_value)
@@ -107,25 +255,34 @@ def _float_input(socket, label, warnings):
     return value
 
 
-def world_radiance(world):
-    """(radiance RGB (3,) float64, warnings) of a world as a uniform sky."""
+def world_light(world):
+    """The world's light: (uniform radiance (3,) float64 or None, environment
+    dict or None, warnings). The environment dict holds ``image`` (H,W,3)
+    linear, ``scale`` (3,) (Strength x Multiply colour), ``rotation`` (3,3)
+    world-from-map."""
     warnings: list[str] = []
     if world is None:
-        return np.zeros(3), warnings
+        return np.zeros(3), None, warnings
     tree = world.node_tree
     if tree is None:
-        return np.array(world.color[:3], np.float64), warnings
+        return np.array(world.color[:3], np.float64), None, warnings
     out = _active_output(tree)
     if out is None:
         warnings.append(f"World '{world.name}': no World Output node, the world is black")
-        return np.zeros(3), warnings
+        return np.zeros(3), None, warnings
     node, _ = _follow(out.inputs["Surface"])
     if node is None:
-        return np.zeros(3), warnings
+        return np.zeros(3), None, warnings
     if node.bl_idname in ("ShaderNodeBackground", "ShaderNodeEmission"):
-        colour = _colour_input(node.inputs["Color"], f"'{node.name}' Color", warnings)
+        label = f"'{node.name}' Color"
+        env = _environment(node.inputs["Color"], label, warnings)
         strength = _float_input(node.inputs["Strength"], f"'{node.name}' Strength", warnings)
-        return np.maximum(colour * strength, 0.0), warnings
+        if env is not None:
+            env["scale"] = np.maximum(env["multiplier"] * max(strength, 0.0), 0.0)
+            env["rotation"] = env["lookup"].T
+            return None, env, warnings
+        colour = _colour_input(node.inputs["Color"], label, warnings)
+        return np.maximum(colour * strength, 0.0), None, warnings
     # unsupported shader: look for a Background node to take its colour from
     bg = next((n for n in tree.nodes if n.bl_idname == "ShaderNodeBackground"), None)
     if bg is not None:
@@ -139,13 +296,25 @@ def world_radiance(world):
         strength = 1.0
         warnings.append(f"World: surface shader '{node.name}' ({node.bl_idname}) is not supported: using "
                         f"the world colour ({colour[0]:.4g}, {colour[1]:.4g}, {colour[2]:.4g}) x strength 1")
-    return np.maximum(colour * strength, 0.0), warnings
+    return np.maximum(colour * strength, 0.0), None, warnings
+
+
+def world_radiance(world):
+    """(radiance RGB (3,) float64, warnings) of a world as a uniform sky (an
+    environment map gives its solid-angle weighted mean)."""
+    radiance, env, warnings = world_light(world)
+    if env is not None:
+        radiance = envmap.envmap_mean(env["image"]) * env["scale"]
+    return radiance, warnings
 
 
 def export_world(depsgraph, budget: int, seed: int):
     """(world_color (3,) float32, {directional_direction, directional_irradiance}, warnings)."""
     world = depsgraph.scene.world
-    radiance, warnings = world_radiance(world)
+    radiance, env, warnings = world_light(world)
+    if env is not None:
+        # the camera-visible background: the map's mean (the core's background is uniform)
+        radiance = envmap.envmap_mean(env["image"]) * env["scale"]
     world_color = np.ascontiguousarray(radiance, np.float32)
     if not (radiance.max() > 0):
         return world_color, _empty(), warnings
@@ -154,6 +323,17 @@ def export_world(depsgraph, budget: int, seed: int):
         warnings.append("World: the light budget for the world is 0, the world lights nothing "
                         "(it stays visible as the background)")
         return world_color, _empty(), warnings
-    direction, irradiance = conversions.uniform_sky_to_directional(radiance, n, seed)
+    if env is not None:
+        image = env["image"]
+        scale = env["scale"]
+        if np.ptp(scale) > 0:
+            image = image * scale.astype(np.float32)
+            strength = 1.0
+        else:
+            strength = float(scale[0])
+        direction, irradiance = envmap.envmap_to_directional(image, n, seed, rotation=env["rotation"],
+                                                             strength=strength)
+    else:
+        direction, irradiance = conversions.uniform_sky_to_directional(radiance, n, seed)
     return world_color, {"directional_direction": np.ascontiguousarray(direction, np.float32),
                          "directional_irradiance": np.ascontiguousarray(irradiance, np.float32)}, warnings

@@ -1,0 +1,327 @@
+"""World lit by an Environment Texture (addon/export/world.py +
+lightcuts_core.envmap) against Cycles.
+
+Scenes: tests/data/env_scenes.py (the matched floor + boxes scene of
+matched_scenes.py under an environment map built in code, packed).
+- "constant": a constant map renders as Cycles' uniform world of the same
+  colour (reference tests/data/cycles_world.exr of test_cycles_match.py).
+- "bright": a dim sky and one bright blob, through a Mapping rotation;
+  reference tests/data/env_bright.exr (tests/data/make_env_refs.py, once).
+  Compared over the pixels that hit geometry (the camera-visible background
+  is the map's mean colour in the core, by design), and the shadow of the
+  tall box must fall on the side away from the blob.
+Each comparison is made twice: the exported lights rendered exactly
+(tests/data/check_units.py: every light, every shadow ray) and the scene
+rendered by the engine through bpy.ops.render.render.
+"""
+
+import importlib
+import math
+import os
+import sys
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+DATA = os.path.join(HERE, "..", "data")
+sys.path.insert(0, HERE)
+sys.path.insert(0, DATA)
+
+import check_units  # noqa: E402
+import env_scenes  # noqa: E402
+
+LUM = np.array([0.2126, 0.7152, 0.0722])
+BUDGET = 4096
+# Lightcuts error threshold per kind. On a sky of ~4,000 directional lights the
+# engine's global bias (sum of the difference / sum of Cycles) is a correlated,
+# seed-dependent cut error, the same for the uniform sky of test_cycles_match.py
+# and the constant map (measured over 4 export seeds x 2 render seeds, this
+# scene): within +-1.4% at error 0.01 (constant map, seed 0: mean |rel err|
+# 1.34%, bias +1.25%), within +-0.9% at 0.005 (seed 0: 0.81%, +0.73%). The
+# exported lights rendered exactly: mean 0.16%, bias -0.07%.
+ERROR = {"constant": 0.005, "bright": 0.01}
+# exact render of the exported lights: the thresholds of test_cycles_match.py
+EXACT_MEAN_REL_ERR, EXACT_BIAS = 0.015, 0.005
+# the engine: "within 1.5%" on the mean relative error, the bias within the
+# cut error above
+ENGINE_MEAN_REL_ERR, ENGINE_BIAS = 0.015, 0.01
+# bright map (~87% of its power in ~30 merged pixel lights; the reference's own
+# per-pixel noise 0.15% rms): measured exact 0.48% / +0.05%, engine 0.69% / +0.25%
+BRIGHT_MEAN_REL_ERR, BRIGHT_BIAS = 0.03, 0.01
+
+
+def _read_exr(path):
+    import OpenImageIO as oiio
+    px = oiio.ImageBuf(path).get_pixels(oiio.FLOAT)
+    if px is None:
+        raise FileNotFoundError(path)
+    return np.asarray(px, np.float64)[..., :3]
+
+
+def _reference(kind):
+    name = "cycles_world.exr" if kind == "constant" else f"env_{kind}.exr"
+    path = os.path.join(DATA, name)
+    if not os.path.exists(path):
+        pytest.fail(f"{path} is missing: run tests/data/make_env_refs.py {kind}")
+    return _read_exr(path)
+
+
+def _geometry_mask(scene):
+    """(H, W) bool: the camera ray of the pixel centre hits a triangle."""
+    from embreex import rtcore_scene as rtcs
+    from embreex.mesh_construction import TriangleMesh
+    tri, _ = check_units.scene_triangles(bpy.context.evaluated_depsgraph_get())
+    o, d = check_units.camera_rays(scene)
+    es = rtcs.EmbreeScene()
+    TriangleMesh(es, np.ascontiguousarray(tri, np.float32))
+    prim = np.asarray(es.run(o.astype(np.float32), d.astype(np.float32), output=1)["primID"])
+    return (prim >= 0).reshape(scene.render.resolution_y, scene.render.resolution_x)
+
+
+def _exact(kind):
+    scene = env_scenes.build_env_scene(kind)
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    arrays, world_color, warnings = check_units.export_all(depsgraph, BUDGET, 0)
+    tri, albedo = check_units.scene_triangles(depsgraph)
+    o, d = check_units.camera_rays(scene)
+    img = check_units.render_exact(tri, albedo, arrays, world_color, o, d,
+                                   (scene.render.resolution_y, scene.render.resolution_x))
+    return scene, img, warnings
+
+
+def _engine(kind, addon, tmp_path):
+    pytest.importorskip("lightcuts_core.render", reason="the core's render() has not landed yet")
+    scene = env_scenes.build_env_scene(kind)
+    scene.render.engine = "LIGHTCUTS"
+    props = scene.lightcuts
+    props.spp = 1
+    props.light_budget = BUDGET
+    props.seed = 0
+    props.error = ERROR[kind]
+    scene.render.image_settings.file_format = "OPEN_EXR"
+    scene.render.image_settings.color_depth = "32"
+    scene.view_settings.view_transform = "Standard"
+    scene.render.filepath = str(tmp_path / f"lightcuts_env_{kind}.exr")
+    bpy.ops.render.render(write_still=True)
+    engine = importlib.import_module(addon.__name__ + ".engine")
+    assert engine.LAST_RENDER.get("error") is None, engine.LAST_RENDER.get("error")
+    return scene, _read_exr(scene.render.filepath)
+
+
+def _compare(kind, scene, img, what, mask=None):
+    ref = _reference(kind)
+    if mask is not None:
+        img, ref = img[mask][None], ref[mask][None]
+    stats = check_units.compare(img, ref)
+    print(f"{what} env {kind}: ratio {stats['ratio']:.4f}, mean |rel err| {100 * stats['mean_rel_err']:.3f}%, "
+          f"bias {100 * stats['bias']:+.3f}%, p95 {100 * stats['p95_rel_err']:.2f}%, {stats['pixels']} px")
+    assert stats["pixels"] > 1000
+    return stats
+
+
+def _floor_patch(scene, img, point, half=1):
+    """Mean luminance of the (2 half + 1)^2 pixels around a world point."""
+    from bpy_extras.object_utils import world_to_camera_view
+    from mathutils import Vector
+    co = world_to_camera_view(scene, scene.camera, Vector(point))
+    h, w = img.shape[:2]
+    col, row = int(co.x * w), int((1.0 - co.y) * h)
+    assert half <= col < w - half and half <= row < h - half, (point, col, row)
+    return float((img[row - half:row + half + 1, col - half:col + half + 1] @ LUM).mean())
+
+
+def _shadow_patches(scene, img):
+    """(lit, shadowed): floor patches 0.8 m from the tall box towards and away
+    from the blob's horizontal direction."""
+    sun = env_scenes.sun_direction()
+    h = np.array([sun[0], sun[1], 0.0])
+    h /= np.linalg.norm(h)
+    box = np.array(bpy.data.objects["BoxB"].location)
+    box[2] = 0.0
+    return _floor_patch(scene, img, box + 0.8 * h), _floor_patch(scene, img, box - 0.8 * h)
+
+
+# --------------------------------------------------------------------------
+# export
+# --------------------------------------------------------------------------
+def _world_nodes():
+    tree = bpy.context.scene.world.node_tree
+    bg = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeBackground")
+    return tree, bg, tree.nodes["EnvMap"]
+
+
+def _export(budget=BUDGET):
+    return check_units.world_mod.export_world(bpy.context.evaluated_depsgraph_get(), budget, 0)
+
+
+def test_constant_environment_exports_as_a_uniform_sky():
+    env_scenes.build_env_scene("constant")
+    colour, arrays, warnings = _export()
+    assert not warnings, warnings
+    L = np.array(env_scenes.CONSTANT) * env_scenes.CONSTANT_STRENGTH
+    np.testing.assert_allclose(colour, L, rtol=1e-5)
+    d, e = arrays["directional_direction"], arrays["directional_irradiance"]
+    assert d.dtype == np.float32 and e.dtype == np.float32 and 0 < d.shape[0] <= BUDGET
+    np.testing.assert_allclose(np.maximum(d[:, 2], 0) @ e.astype(np.float64), math.pi * L, rtol=0.01)
+
+
+def test_bright_environment_exports_its_direction_through_the_mapping():
+    env_scenes.build_env_scene("bright")
+    colour, arrays, warnings = _export()
+    assert not warnings, warnings
+    d, e = arrays["directional_direction"], arrays["directional_irradiance"].astype(np.float64)
+    y = e @ LUM
+    sun = env_scenes.sun_direction()
+    assert y[d @ sun > math.cos(math.radians(8))].sum() / y.sum() > 0.8
+    assert d[np.argmax(y)] @ sun > math.cos(math.radians(3))
+    # the background: the solid-angle weighted mean of the map
+    from lightcuts_core import envmap
+    np.testing.assert_allclose(colour, envmap.envmap_mean(env_scenes.bright_map()), rtol=1e-5)
+
+    # TEXTURE with the opposite rotation is the same mapping
+    tree, bg, env = _world_nodes()
+    mapping = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeMapping")
+    mapping.vector_type = "TEXTURE"
+    mapping.inputs["Rotation"].default_value = (0.0, 0.0, -env_scenes.MAPPING_Z)
+    _, arrays2, warnings = _export()
+    assert not warnings, warnings
+    np.testing.assert_allclose(arrays2["directional_direction"], d, atol=1e-5)
+    # strength scales the lights, the direction stays
+    mapping.vector_type = "POINT"
+    mapping.inputs["Rotation"].default_value = (0.0, 0.0, env_scenes.MAPPING_Z)
+    bg.inputs["Strength"].default_value = 2.0
+    colour3, arrays3, _ = _export()
+    np.testing.assert_allclose(arrays3["directional_irradiance"], 2.0 * e, rtol=1e-5)
+    np.testing.assert_allclose(colour3, 2.0 * colour, rtol=1e-5)
+    # no Mapping (vector straight from the Texture Coordinate): the map's own direction
+    coords = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeTexCoord")
+    tree.links.new(coords.outputs["Object"], env.inputs["Vector"])
+    _, arrays4, warnings = _export()
+    assert not warnings, warnings
+    d4, y4 = arrays4["directional_direction"], arrays4["directional_irradiance"] @ LUM
+    c, s = math.cos(env_scenes.MAPPING_Z), math.sin(env_scenes.MAPPING_Z)
+    map_sun = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]) @ sun      # lookup = Rz @ world
+    assert d4[np.argmax(y4)] @ map_sun > math.cos(math.radians(3))
+
+
+def test_mix_multiply_colour_and_byte_images():
+    import OpenImageIO as oiio
+    env_scenes.build_env_scene("constant")
+    tree, bg, env = _world_nodes()
+    mix = tree.nodes.new("ShaderNodeMix")
+    mix.data_type = "RGBA"
+    mix.blend_type = "MULTIPLY"
+    ins = {sock.identifier: sock for sock in mix.inputs}
+    ins["Factor_Float"].default_value = 1.0
+    ins["B_Color"].default_value = (0.5, 1.0, 2.0, 1.0)
+    tree.links.new(env.outputs["Color"], ins["A_Color"])
+    tree.links.new(next(o for o in mix.outputs if o.identifier == "Result_Color"), bg.inputs["Color"])
+    colour, arrays, warnings = _export()
+    assert not warnings, warnings
+    L = np.array(env_scenes.CONSTANT) * env_scenes.CONSTANT_STRENGTH * np.array([0.5, 1.0, 2.0])
+    np.testing.assert_allclose(colour, L, rtol=1e-5)
+    d, e = arrays["directional_direction"], arrays["directional_irradiance"]
+    np.testing.assert_allclose(np.maximum(d[:, 2], 0) @ e.astype(np.float64), math.pi * L, rtol=0.01)
+
+    # a byte PNG: sRGB decoded, Non-Color as it is
+    path = os.path.join(bpy.app.tempdir or "/tmp", "lightcuts_env_byte.png")
+    spec = oiio.ImageSpec(16, 8, 3, oiio.UINT8)
+    out = oiio.ImageOutput.create(path)
+    out.open(path, spec)
+    out.write_image(np.full((8, 16, 3), 128, np.uint8))
+    out.close()
+    tree.links.new(env.outputs["Color"], bg.inputs["Color"])
+    env.image = bpy.data.images.load(path)
+    assert not env.image.is_float and env.image.colorspace_settings.name == "sRGB"
+    colour, _, warnings = _export()
+    assert not warnings, warnings
+    srgb = 128 / 255
+    np.testing.assert_allclose(colour, ((srgb + 0.055) / 1.055) ** 2.4 * env_scenes.CONSTANT_STRENGTH, rtol=1e-4)
+    env.image.colorspace_settings.name = "Non-Color"
+    colour, _, warnings = _export()
+    assert not warnings, warnings
+    np.testing.assert_allclose(colour, srgb * env_scenes.CONSTANT_STRENGTH, rtol=1e-4)
+
+
+def test_unsupported_environment_setups_warn_by_name():
+    env_scenes.build_env_scene("bright")
+    tree, bg, env = _world_nodes()
+    mapping = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeMapping")
+    coords = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeTexCoord")
+
+    mapping.inputs["Location"].default_value = (1.0, 0.0, 0.0)
+    _, arrays, warnings = _export(64)
+    assert len(warnings) == 1 and mapping.name in warnings[0] and "Location" in warnings[0], warnings
+    assert arrays["directional_direction"].shape[0] > 0
+    mapping.inputs["Location"].default_value = (0.0, 0.0, 0.0)
+    mapping.inputs["Scale"].default_value = (1.0, 2.0, 1.0)
+    _, _, warnings = _export(64)
+    assert len(warnings) == 1 and mapping.name in warnings[0] and "Scale" in warnings[0], warnings
+    mapping.inputs["Scale"].default_value = (2.0, 2.0, 2.0)         # uniform: fine
+    _, _, warnings = _export(64)
+    assert not warnings, warnings
+
+    tree.links.new(coords.outputs["Window"], mapping.inputs["Vector"])
+    _, _, warnings = _export(64)
+    assert len(warnings) == 1 and coords.name in warnings[0] and env.name in warnings[0], warnings
+    tree.links.new(coords.outputs["Generated"], mapping.inputs["Vector"])
+
+    env.projection = "MIRROR_BALL"
+    colour, arrays, warnings = _export(64)
+    assert len(warnings) == 1 and env.name in warnings[0] and "mean" in warnings[0], warnings
+    assert arrays["directional_direction"].shape == (64, 3)          # the uniform-sky fallback
+    env.projection = "EQUIRECTANGULAR"
+
+    mix = tree.nodes.new("ShaderNodeMix")                            # Mix in Add mode: not supported
+    mix.data_type = "RGBA"
+    mix.blend_type = "ADD"
+    tree.links.new(env.outputs["Color"], next(i for i in mix.inputs if i.identifier == "A_Color"))
+    tree.links.new(next(o for o in mix.outputs if o.identifier == "Result_Color"), bg.inputs["Color"])
+    _, _, warnings = _export(64)
+    assert len(warnings) == 1 and mix.name in warnings[0], warnings
+    tree.links.new(env.outputs["Color"], bg.inputs["Color"])
+
+    value = tree.nodes.new("ShaderNodeValue")
+    value.outputs[0].default_value = 3.0
+    tree.links.new(value.outputs[0], bg.inputs["Strength"])
+    _, _, warnings = _export(64)
+    assert len(warnings) == 1 and value.name in warnings[0] and "Strength" in warnings[0], warnings
+
+
+# --------------------------------------------------------------------------
+# against Cycles
+# --------------------------------------------------------------------------
+def test_constant_environment_matches_cycles_uniform_world_exact():
+    scene, img, warnings = _exact("constant")
+    assert not warnings, warnings
+    stats = _compare("constant", scene, img, "exact")
+    assert stats["mean_rel_err"] <= EXACT_MEAN_REL_ERR and abs(stats["bias"]) <= EXACT_BIAS, stats
+
+
+def test_constant_environment_matches_cycles_uniform_world_engine(addon, tmp_path):
+    scene, img = _engine("constant", addon, tmp_path)
+    stats = _compare("constant", scene, img, "lightcuts")
+    assert stats["mean_rel_err"] <= ENGINE_MEAN_REL_ERR and abs(stats["bias"]) <= ENGINE_BIAS, stats
+
+
+def test_bright_environment_matches_cycles_exact():
+    scene, img, warnings = _exact("bright")
+    assert not warnings, warnings
+    stats = _compare("bright", scene, img, "exact", _geometry_mask(scene))
+    assert stats["mean_rel_err"] <= BRIGHT_MEAN_REL_ERR and abs(stats["bias"]) <= BRIGHT_BIAS, stats
+
+
+def test_bright_environment_matches_cycles_engine_and_casts_its_shadow(addon, tmp_path):
+    scene, img = _engine("bright", addon, tmp_path)
+    stats = _compare("bright", scene, img, "lightcuts", _geometry_mask(scene))
+    assert stats["mean_rel_err"] <= BRIGHT_MEAN_REL_ERR and abs(stats["bias"]) <= BRIGHT_BIAS, stats
+    lit, shadowed = _shadow_patches(scene, img)
+    ref_lit, ref_shadowed = _shadow_patches(scene, _reference("bright"))
+    print(f"floor patches lit / shadowed: lightcuts {lit:.4f} / {shadowed:.4f}, "
+          f"Cycles {ref_lit:.4f} / {ref_shadowed:.4f}")
+    assert ref_shadowed < 0.4 * ref_lit               # the scene does test the direction
+    assert shadowed < 0.4 * lit
+    assert abs(shadowed / ref_shadowed - 1) < 0.1 and abs(lit / ref_lit - 1) < 0.05

@@ -1,0 +1,73 @@
+"""Render the converged Cycles references of the environment-map scenes
+(tests/data/env_scenes.py; run once):
+
+    .venv/bin/python tests/data/make_env_refs.py [KIND ...] [--samples N]
+
+Only the "bright" kind needs a reference of its own (tests/data/env_bright.exr);
+"constant" is compared with the uniform world's tests/data/cycles_world.exr.
+As tests/data/make_cycles_refs.py: two Cycles renders with different seeds,
+N/2 samples each (matched_scenes.cycles_settings: direct light only,
+pixel-centre filter, no denoising / adaptive sampling, CPU), averaged,
+written as RGB float32 EXR (zip) with the rms per-pixel relative noise
+estimate in the header ("lightcuts:noise_rel").
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+sys.path.insert(0, os.path.join(HERE, "..", "addon"))
+
+import bpy  # noqa: E402
+
+import env_scenes  # noqa: E402
+import matched_scenes  # noqa: E402
+from make_cycles_refs import LUMINANCE, read_rgb, write_rgb  # noqa: E402
+
+DEFAULT_SAMPLES = {"bright": 8192, "constant": 8192}
+
+
+def render_cycles(kind, samples, seed, tmpdir):
+    scene = env_scenes.build_env_scene(kind)
+    matched_scenes.cycles_settings(scene, samples, seed)
+    path = os.path.join(tmpdir, f"env_{kind}_{seed}.exr")
+    scene.render.filepath = path
+    bpy.ops.render.render(write_still=True)
+    return read_rgb(path)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("kinds", nargs="*", default=["bright"])
+    ap.add_argument("--samples", type=int, default=None, help="total samples (split over two seeds)")
+    ap.add_argument("--out", default=HERE)
+    args = ap.parse_args(argv)
+    with tempfile.TemporaryDirectory() as tmp:
+        for kind in args.kinds:
+            samples = args.samples or DEFAULT_SAMPLES[kind]
+            t0 = time.time()
+            a = render_cycles(kind, samples // 2, 1, tmp)
+            b = render_cycles(kind, samples // 2, 2, tmp)
+            ref = 0.5 * (a + b)
+            y = ref @ LUMINANCE
+            mask = y > 0.01 * y.mean()
+            noise = np.abs((a - b) @ LUMINANCE)[mask] / 2 / y[mask]
+            noise_rel = float(np.sqrt(np.mean(noise ** 2)))
+            path = os.path.join(args.out, f"env_{kind}.exr")
+            write_rgb(path, ref, {"lightcuts:samples": samples, "lightcuts:noise_rel": noise_rel,
+                                  "lightcuts:kind": f"env_{kind}"})
+            print(f"env_{kind}: {samples} spp, {time.time() - t0:.1f} s, per-pixel relative noise (rms) "
+                  f"{100 * noise_rel:.3f}%, mean luminance {y.mean():.5g}, {os.path.getsize(path)} bytes -> {path}",
+                  flush=True)
+
+
+if __name__ == "__main__":
+    main()
