@@ -57,6 +57,7 @@ class LightForest:
     roots: np.ndarray
     n_lights: int
     build_seconds: float = 0.0
+    omni_tree: object = None  # the omni LightTree (its node ids are forest ids 0..K_omni-1)
 
     @classmethod
     def build(cls, scene, seed: int = 0) -> "LightForest":
@@ -67,13 +68,15 @@ class LightForest:
             "oriented": (scene.oriented_position, scene.oriented_intensity, scene.oriented_normal),
             "directional": (scene.directional_direction, scene.directional_irradiance, None),
         }
-        parts, offset, roots = [], 0, []
+        parts, offset, roots, omni_tree = [], 0, [], None
         for k, kind in enumerate(KINDS):
             position, intensity, normal = sources[kind]
             if position.shape[0] == 0:
                 continue
             tree = build_light_tree(kind, position, intensity, normal=normal, seed=seed + k,
                                     scene_diagonal=diag)
+            if kind == "omni":
+                omni_tree = tree
             n_nodes = tree.node_rep.shape[0]
             left, right = tree.node_left, tree.node_right
             internal = left >= 0
@@ -99,7 +102,7 @@ class LightForest:
         for key in ("rep", "shared", "other"):
             cat[key] = cat[key].astype(np.int32)
         return cls(roots=np.asarray(roots, np.int32), n_lights=scene.n_lights,
-                   build_seconds=time.perf_counter() - t0, **cat)
+                   build_seconds=time.perf_counter() - t0, omni_tree=omni_tree, **cat)
 
 
 @dataclasses.dataclass
@@ -162,10 +165,11 @@ class _ParkedCuts:
         return pt[out][order], node[out][order], mgv[out][order], err[out][order]
 
 
-def _gather_kind(forest, scene, points, pt, nodes, tracer, offset_scale, timer, stats_rays, n_points):
+def _gather_kind(forest, scene, points, pt, nodes, tracer, offset_scale, timer, stats_rays, n_points,
+                 known_visible=None):
     """M*G*V (E,3) float32 of the representatives of `nodes` at points `pt`;
-    one shadow ray per pair with non-zero M*G, counted per point into
-    stats_rays."""
+    one shadow ray per pair with non-zero M*G (none where known_visible),
+    counted per point into stats_rays."""
     kinds = np.take(forest.kind, nodes)
     rep = np.take(forest.rep, nodes)
     counts = np.bincount(kinds, minlength=len(KINDS))
@@ -174,13 +178,15 @@ def _gather_kind(forest, scene, points, pt, nodes, tracer, offset_scale, timer, 
         if counts[k] == 0:
             continue
         if counts[k] == nodes.size:
-            mgv, traced_pt = shadowed_mg(kind, points, pt, rep, scene, tracer, offset_scale, timer)
+            mgv, traced_pt = shadowed_mg(kind, points, pt, rep, scene, tracer, offset_scale, timer,
+                                         known_visible)
         else:
             if mgv is None:
                 mgv = np.zeros((pt.size, 3), np.float32)
             sel = np.flatnonzero(kinds == k)
+            kv = None if known_visible is None else np.take(known_visible, sel)
             mgv[sel], traced_pt = shadowed_mg(kind, points, np.take(pt, sel), np.take(rep, sel), scene,
-                                              tracer, offset_scale, timer)
+                                              tracer, offset_scale, timer, kv)
         stats_rays += np.bincount(traced_pt, minlength=n_points).astype(np.int32)
     return mgv if mgv is not None else np.zeros((pt.size, 3), np.float32)
 
@@ -212,6 +218,61 @@ def _error_bounds(forest, points, pt, nodes, timer):
         return err if err is not None else np.zeros(pt.size, np.float32)
 
 
+class FullVisibility:
+    """Lower bounds for nodes proven fully visible (seed sec. 3.1, second
+    problem): when the shaft between a shading point and a node's box holds
+    no geometry (Haines & Wallace 1991, shaft.shafts_empty), every light of
+    the node is visible, the node's contribution is at least its lower bound
+    (lowerbounds.lower_bound_mg) and its error at most (upper - lower) bound;
+    its descendants are then visible too and need no shadow ray.
+
+    Shafts start where shadow rays start (x + geo_normal * offset) and the
+    node boxes are widened by 3 offsets, so an empty shaft contains every
+    shadow ray to the node's lights. Directional nodes are never proven (their
+    shaft is unbounded)."""
+
+    def __init__(self, scene, forest: "LightForest", offset_scale: float, bvh=None):
+        from .lowerbounds import node_spot_free
+        from .shaft import TriangleBVH
+        self.bvh = bvh if bvh is not None else TriangleBVH(scene.tri_vertices)
+        self.offset = np.float32(offset_scale)
+        spot_free = np.zeros(forest.rep.shape[0], bool)
+        if forest.omni_tree is not None:
+            k = forest.omni_tree.node_rep.shape[0]
+            spot_free[:k] = node_spot_free(forest.omni_tree, scene.omni_spot_cos_half)
+        self.spot_free = spot_free
+        self.shafts_tested = 0
+        self.shafts_empty = 0
+
+    def lower_errors(self, forest, points, pt, nodes):
+        """Luminance lower bound (E,) of each (point, node)'s contribution,
+        all lights assumed visible; 0 for directional nodes."""
+        from .lowerbounds import lower_bound_mg
+        out = np.zeros(pt.size, np.float32)
+        kinds = np.take(forest.kind, nodes)
+        for k, kind in enumerate(KINDS[:2]):  # omni, oriented
+            sel = np.flatnonzero(kinds == k)
+            if sel.size == 0:
+                continue
+            nd = np.take(nodes, sel)
+            lb = lower_bound_mg(kind, points, np.take(pt, sel), np.take(forest.bbox_min, nd, axis=0),
+                                np.take(forest.bbox_max, nd, axis=0), np.take(forest.cone_axis, nd, axis=0),
+                                np.take(forest.cone_cos, nd), spot_free=np.take(self.spot_free, nd))
+            out[sel] = (lb * np.take(forest.intensity, nd, axis=0)) @ LUM
+        return out
+
+    def prove(self, forest, points, pt, nodes):
+        """(E,) bool: the shaft from each point to its node's box is empty."""
+        from .shaft import shafts_empty
+        apex = np.take(points.geo_normal, pt, axis=0) * self.offset + np.take(points.position, pt, axis=0)
+        pad = 3 * self.offset
+        empty = shafts_empty(self.bvh, apex, np.take(forest.bbox_min, nodes, axis=0) - pad,
+                             np.take(forest.bbox_max, nodes, axis=0) + pad)
+        self.shafts_tested += int(pt.size)
+        self.shafts_empty += int(empty.sum())
+        return empty
+
+
 def apply_invisibility(err, grid, cell, nodes):
     """Seed sec. 3.1: a node known to be invisible from the cell of its
     shading point (or block) gets an upper bound of 0. err (E,) is changed in
@@ -223,12 +284,13 @@ def apply_invisibility(err, grid, cell, nodes):
 
 def refine_cuts(points, forest: LightForest, scene, tracer, error: float = 0.02,
                 max_cut: int = 1000, offset_scale: float | None = None,
-                visibility=None) -> CutResult:
+                visibility=None, full_visibility: "FullVisibility | None" = None) -> CutResult:
     """Lightcuts for P shading points (a ShadingPoints batch).
 
     error: relative error threshold on luminance (Walter 2005: 2%).
     max_cut: the largest cut per point.
-    visibility: optional VisibilityGrid (seed sec. 3.1)."""
+    visibility: optional VisibilityGrid (seed sec. 3.1, invisible clusters).
+    full_visibility: optional FullVisibility (seed sec. 3.1, lower bounds)."""
     timings: dict = {}
     timer = PhaseTimer(timings)
     n_points = points.position.shape[0]
@@ -251,6 +313,7 @@ def refine_cuts(points, forest: LightForest, scene, tracer, error: float = 0.02,
     f_err = _error_bounds(forest, points, f_pt, f_node, timer)
     if point_cell is not None:
         apply_invisibility(f_err, visibility, point_cell[f_pt], f_node)
+    f_vis = np.zeros(f_pt.size, bool)  # proven fully visible (empty shaft)
 
     with timer("cut_selection"):
         # Running estimate per point, for the threshold only (float64).
@@ -272,18 +335,34 @@ def refine_cuts(points, forest: LightForest, scene, tracer, error: float = 0.02,
                 if not (parked.max_err > recheck).any():
                     break
                 f_pt, f_node, f_mgv, f_err = parked.pull(recheck)
+                f_vis = np.zeros(f_pt.size, bool)  # (parking forgets the proof; safe)
                 in_frontier = np.bincount(f_pt, minlength=n_points).astype(np.int32)
             cut_size = parked.live + in_frontier
             want = f_err > threshold[f_pt]
             want &= cut_size[f_pt] < max_cut
+        if full_visibility is not None and want.any():
+            # Try to prove full visibility where the lower bound would make
+            # refining unnecessary: (upper - lower) <= threshold.
+            with timer("shaft_culling"):
+                cand = np.flatnonzero(want & ~f_vis & (np.take(forest.kind, f_node) < 2))
+                lb = full_visibility.lower_errors(forest, points, f_pt[cand], f_node[cand])
+                useful = (lb > 0) & (f_err[cand] - lb <= threshold[f_pt[cand]])
+                test, lb = cand[useful], lb[useful]
+                if test.size:
+                    empty = full_visibility.prove(forest, points, f_pt[test], f_node[test])
+                    proven = test[empty]
+                    f_vis[proven] = True
+                    f_err[proven] = np.maximum(f_err[proven] - lb[empty], 0)
+                    want[proven] = False
+        with timer("cut_selection"):
             if want.any():
                 want = _limit_to_budget(want, f_pt, f_err, max_cut - cut_size, n_points)
             keep = ~want
             parked.park(f_pt[keep], f_node[keep], f_mgv[keep], f_err[keep])
-            c_pt, c_node, c_mgv = f_pt[want], f_node[want], f_mgv[want]
+            c_pt, c_node, c_mgv, c_vis = f_pt[want], f_node[want], f_mgv[want], f_vis[want]
             if c_pt.size == 0:
                 f_pt = f_pt[:0]
-                f_node, f_mgv, f_err = f_node[:0], f_mgv[:0], f_err[:0]
+                f_node, f_mgv, f_err, f_vis = f_node[:0], f_mgv[:0], f_err[:0], f_vis[:0]
                 in_frontier[:] = 0
                 continue
             shared = forest.shared[c_node]
@@ -291,7 +370,7 @@ def refine_cuts(points, forest: LightForest, scene, tracer, error: float = 0.02,
 
         # Refine: the shared child keeps M*G*V; the other child needs a ray.
         o_mgv = _gather_kind(forest, scene, points, c_pt, other, tracer, offset_scale, timer,
-                             stats_rays, n_points)
+                             stats_rays, n_points, c_vis if full_visibility is not None else None)
         with timer("cut_selection"):
             # Estimate update: parent's estimate -> sum of the children's.
             delta = (o_mgv - c_mgv) * forest.intensity[other]
@@ -301,10 +380,16 @@ def refine_cuts(points, forest: LightForest, scene, tracer, error: float = 0.02,
             f_pt = np.repeat(c_pt, 2)
             f_node = np.stack([shared, other], axis=1).reshape(-1)
             f_mgv = np.stack([c_mgv, o_mgv], axis=1).reshape(-1, 3)
+            f_vis = np.repeat(c_vis, 2)  # children of a proven node are visible too
             in_frontier = np.bincount(f_pt, minlength=n_points).astype(np.int32)
         f_err = _error_bounds(forest, points, f_pt, f_node, timer)
         if point_cell is not None:
             apply_invisibility(f_err, visibility, point_cell[f_pt], f_node)
+        if full_visibility is not None and f_vis.any():
+            with timer("shaft_culling"):
+                v = np.flatnonzero(f_vis)
+                f_err[v] = np.maximum(f_err[v] - full_visibility.lower_errors(forest, points, f_pt[v],
+                                                                              f_node[v]), 0)
 
     with timer("shading"):
         # Final radiance from the final cut: sum of M*G*V * I over its nodes.
@@ -313,6 +398,9 @@ def refine_cuts(points, forest: LightForest, scene, tracer, error: float = 0.02,
         radiance = np.stack([np.bincount(pt, weights=contrib[:, c], minlength=n_points)
                              for c in range(3)], axis=1)
         err_sum = np.bincount(pt, weights=err, minlength=n_points)
+    if full_visibility is not None:
+        timings["shafts_tested"] = float(full_visibility.shafts_tested)
+        timings["shafts_empty"] = float(full_visibility.shafts_empty)
     return CutResult(radiance, parked.live.copy(), stats_rays, err_sum, timings)
 
 

@@ -21,8 +21,8 @@ from .shading import ShadingPoints
 from .shadow import shadow_offset
 from .timing import PhaseTimer, merge_timings
 
-PHASES = ("bvh_build", "tree_build", "preprocess", "camera_rays", "cut_selection", "shadow_rays",
-          "shading")
+PHASES = ("bvh_build", "tree_build", "preprocess", "camera_rays", "cut_selection", "shaft_culling",
+          "shadow_rays", "shading")
 
 
 @dataclasses.dataclass
@@ -51,6 +51,10 @@ class RenderSettings:
     # visibility grid; nodes invisible from a point's cell get bound 0.
     visibility_grid: bool = False
     visibility_cache_dir: str | None = None
+    # Lower bounds (seed sec. 3.1): a node whose shaft to the point is empty
+    # is fully visible: its error is (upper - lower) bound and its
+    # descendants need no shadow rays. Per-pixel cuts only.
+    lower_bounds: bool = False
 
     def validate(self) -> "RenderSettings":
         if not (self.error >= 0 and math.isfinite(self.error)):
@@ -63,6 +67,9 @@ class RenderSettings:
             raise ValueError(f"tile_size must be >= 1, got {self.tile_size}")
         if self.block_size < 1 or self.block_size & (self.block_size - 1):
             raise ValueError(f"block_size must be a power of two >= 1, got {self.block_size}")
+        if self.lower_bounds and self.block_cuts:
+            raise ValueError("lower_bounds (shaft culling) works with per-pixel cuts: "
+                             "turn block_cuts off to use it")
         if self.block_split_cut < 1:
             raise ValueError(f"block_split_cut must be >= 1, got {self.block_split_cut}")
         filter_weights(np.zeros((1, 2)), self.filter, self.filter_width)  # checks the name
@@ -147,6 +154,16 @@ class Renderer:
         self.offset_scale = shadow_offset(scene)
         self.seed = seed
         self.visibility = None
+        self.full_visibility = None
+
+    def lower_bounds(self):
+        """The FullVisibility helper (a triangle BVH for shaft culling), built once."""
+        if self.full_visibility is None:
+            from .lightcuts import FullVisibility
+            timer = PhaseTimer(self.timings)
+            with timer("preprocess"):
+                self.full_visibility = FullVisibility(self.scene, self.forest, self.offset_scale)
+        return self.full_visibility
 
     def visibility_grid(self, cache_dir: str | None = None):
         """The scene's VisibilityGrid, loaded from the cache or built once."""
@@ -173,6 +190,10 @@ class Renderer:
         visibility = None
         if settings.visibility_grid and not settings.reference:
             visibility = self.visibility_grid(settings.visibility_cache_dir)
+        full_visibility = None
+        if settings.lower_bounds and not settings.reference:
+            full_visibility = self.lower_bounds()
+            tested0, empty0 = full_visibility.shafts_tested, full_visibility.shafts_empty
         t_start = time.perf_counter()
         timings = {k: v for k, v in self.timings.items()}
         timer = PhaseTimer(timings)
@@ -239,7 +260,8 @@ class Renderer:
                                             block_size=settings.block_size,
                                             split_cut=settings.block_split_cut, visibility=visibility)
             return i, refine_cuts(sub, self.forest, scene, self.tracer, settings.error,
-                                  settings.max_cut, self.offset_scale, visibility=visibility)
+                                  settings.max_cut, self.offset_scale, visibility=visibility,
+                                  full_visibility=full_visibility)
 
         def finish(i, res):
             a, b = hit_start[i], hit_end[i]
@@ -251,6 +273,8 @@ class Renderer:
             with np.errstate(divide="ignore", invalid="ignore"):
                 s_err[sample] = np.where(res.error_bound > 0, res.error_bound / lum, 0.0)
             blocks = res.timings.pop("block_size", None)
+            res.timings.pop("shafts_tested", None)
+            res.timings.pop("shafts_empty", None)
             s_block[sample] = 1.0 if blocks is None else blocks
             merge_timings(timings, res.timings)
             # Resolve the tile's pixels: filter-weighted mean of their samples.
@@ -310,6 +334,9 @@ class Renderer:
             "reference": settings.reference, "error": settings.error, "max_cut": settings.max_cut,
             "block_cuts": bool(settings.block_cuts and not settings.reference),
             "visibility_grid": visibility is not None,
+            "lower_bounds": full_visibility is not None,
+            "shafts_tested": (full_visibility.shafts_tested - tested0) if full_visibility else 0,
+            "shafts_empty": (full_visibility.shafts_empty - empty0) if full_visibility else 0,
             "visibility_from_cache": bool(visibility is not None and visibility.from_cache),
             "block_size_mean": float(s_block[hit_mask].mean()) if hit_mask.any() else 0.0,
             "tiles_done": done, "tiles": n_tiles,

@@ -16,15 +16,19 @@ def shadow_offset(scene) -> float:
     return 1e-4 * max(scene.diagonal(), 1e-3)
 
 
-def shadowed_mg(kind, points, pt, light, scene, tracer, offset_scale, timer):
-    """Pairs pt (E,), light (E,) of one light kind.
+def shadowed_mg(kind, points, pt, light, scene, tracer, offset_scale, timer, known_visible=None):
+    """Pairs pt (E,), light (E,) of one light kind. known_visible (E,) bool:
+    pairs proven visible (an empty shaft, seed sec. 3.1) need no ray.
 
     Returns mgv (E,3) float32 = M*G*V and the point index of every traced
     shadow ray (for per-pixel ray counts)."""
     with timer("shading"):
         mg, wi, dist = shading.eval_mg(kind, points, pt, scene, light)
         # M*G >= 0 per channel, so the sum is 0 exactly when every channel is.
-        lit = np.flatnonzero(mg[:, 0] + mg[:, 1] + mg[:, 2] > 0)
+        lit = mg[:, 0] + mg[:, 1] + mg[:, 2] > 0
+        if known_visible is not None:
+            lit &= ~known_visible
+        lit = np.flatnonzero(lit)
     if lit.size == 0:
         return np.zeros_like(mg), pt[:0]
     pl = np.take(pt, lit)

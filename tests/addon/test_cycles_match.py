@@ -98,7 +98,10 @@ def test_world_strength_zero_gives_no_lights():
     assert np.all(colour == 0)
 
 
-def test_world_environment_texture_warns_with_the_mean():
+def test_world_environment_texture_of_constant_colour():
+    """A constant Environment Texture is a supported world: no warning, the
+    camera background is its mean colour x strength, and its few pixels
+    merge into at most one light each."""
     scene = matched_scenes.build_scene("world")
     tree = scene.world.node_tree
     image = bpy.data.images.new("sky", 4, 2, float_buffer=True)
@@ -108,9 +111,9 @@ def test_world_environment_texture_warns_with_the_mean():
     bg = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeBackground")
     tree.links.new(env.outputs["Color"], bg.inputs["Color"])
     colour, arrays, warnings = check_units.world_mod.export_world(bpy.context.evaluated_depsgraph_get(), 64, 0)
-    assert len(warnings) == 1 and "Environment Texture" in warnings[0] and env.name in warnings[0]
+    assert not warnings, warnings
     np.testing.assert_allclose(colour, np.array([0.2, 0.4, 0.6]) * 1.5, rtol=1e-5)
-    assert arrays["directional_direction"].shape == (64, 3)
+    assert 0 < arrays["directional_direction"].shape[0] <= 8
 
 
 @pytest.mark.parametrize("kind", matched_scenes.KINDS)

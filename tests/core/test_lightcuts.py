@@ -46,6 +46,9 @@ MODES = {"plain": dict(block_cuts=False), "block": dict(block_cuts=True)}
 # With the seed's visibility grid (sec. 3.1), alone and with block cuts.
 GRID_MODES = {"grid": dict(block_cuts=False, visibility_grid=True),
               "grid+block": dict(block_cuts=True, visibility_grid=True)}
+# Lower bounds by shaft culling (seed sec. 3.1), alone and with the grid.
+LOWER_MODES = {"lower": dict(block_cuts=False, lower_bounds=True),
+               "lower+grid": dict(block_cuts=False, lower_bounds=True, visibility_grid=True)}
 
 
 def _relative_errors(result, reference):
@@ -214,3 +217,37 @@ def test_visibility_grid_shrinks_cuts_in_deep_shadow(grid_cache):
                                                   visibility_cache_dir=grid_cache))
     assert again.stats["visibility_from_cache"]
     np.testing.assert_array_equal(again.radiance, grid.radiance)
+
+
+@pytest.mark.parametrize("mode", sorted(LOWER_MODES))
+def test_lower_bounds_keep_the_targets(scene_and_reference, mode, grid_cache):
+    """Lower bounds make each node's bound (upper - lower) tight, so the
+    real error comes closer to the bound: at the same setting the error is
+    higher than without them (README, "Accuracy"); the targets hold at 0.0025."""
+    name, renderer, reference, max_cut = scene_and_reference
+    settings = dict(LOWER_MODES[mode], visibility_cache_dir=grid_cache)
+    strict = renderer.render(RenderSettings(error=0.0025, max_cut=max_cut, **settings))
+    rel, _ = _relative_errors(strict, reference)
+    assert np.percentile(rel, 99) <= 0.02, f"{name}/{mode}: p99 {np.percentile(rel, 99):.4f}"
+    assert rel.mean() <= 0.005, f"{name}/{mode}: mean {rel.mean():.4f}"
+    result = renderer.render(RenderSettings(max_cut=max_cut, **settings))
+    assert result.stats["shafts_tested"] > 0
+    if not settings.get("visibility_grid"):
+        # The tighter (upper - lower) bounds still bound every pixel's error.
+        # (Not with the grid: its sampled test can wrongly zero a bound.)
+        lum, ref = result.radiance @ LUM, reference.radiance @ LUM
+        with np.errstate(invalid="ignore"):
+            bound = np.where(np.isinf(result.error_bound), np.inf, result.error_bound * lum)
+        assert np.all(np.abs(lum - ref) - bound <= 1e-4 * np.maximum(ref, lum) + 1e-7)
+
+
+def test_lower_bounds_shrink_cuts_and_save_rays():
+    scene = testscenes.room_with_point_lights(1000, 48, 36)
+    renderer = Renderer(scene)
+    plain = renderer.render(RenderSettings())
+    lower = renderer.render(RenderSettings(lower_bounds=True))
+    assert lower.stats["shafts_empty"] > 0
+    assert lower.stats["cut_mean"] < 0.85 * plain.stats["cut_mean"]
+    assert lower.stats["shadow_rays"] < plain.stats["shadow_rays"]
+    with pytest.raises(ValueError, match="block_cuts"):
+        RenderSettings(lower_bounds=True, block_cuts=True).validate()
