@@ -54,6 +54,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--phases", action="store_true", help="also print the time of every phase")
     p.add_argument("--block-cuts", choices=("on", "off"),
                    help="coherent block cuts (seed sec. 3.2; default: the file's, off)")
+    p.add_argument("--lower-bounds", choices=("on", "off"),
+                   help="shaft-culling lower bounds (seed sec. 3.1; default: the file's, off)")
     p.add_argument("--visibility-grid", choices=("on", "off"),
                    help="cached visibility-grid preprocess (seed sec. 3.1; default: the file's, off)")
     return p
@@ -144,6 +146,8 @@ def render_frames(args) -> int:
         props.threads = args.threads
     if args.block_cuts is not None:
         props.use_block_cuts = args.block_cuts == "on"
+    if args.lower_bounds is not None:
+        props.use_lower_bounds = args.lower_bounds == "on"
     if args.visibility_grid is not None:
         props.use_visibility_grid = args.visibility_grid == "on"
     if args.resolution_percentage is not None:

@@ -29,7 +29,8 @@ def make_settings(props):
         tile_size=int(props.tile_size), threads=int(props.threads) or None,
         seed=int(props.seed), block_cuts=bool(props.use_block_cuts),
         block_size=int(props.block_size), block_split_cut=int(props.block_split_cut),
-        visibility_grid=bool(props.use_visibility_grid))
+        visibility_grid=bool(props.use_visibility_grid),
+        lower_bounds=bool(props.use_lower_bounds) and not bool(props.use_block_cuts))
 
 
 class LightcutsRenderEngine(bpy.types.RenderEngine):
@@ -112,6 +113,9 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
 
         try:
             settings = make_settings(props)
+            if props.use_lower_bounds and props.use_block_cuts:
+                self._report('WARNING', "Lower Bounds work with per-pixel cuts: ignored while "
+                                        "Coherent Block Cuts are on")
             self.update_stats("", _stats_line(n_lights, None, time.perf_counter() - t_start))
             result = core_render(lc_scene, settings, progress=progress, cancel=self.cancel_requested)
         except Exception as exc:

@@ -64,6 +64,12 @@ class LightcutsRenderSettings(bpy.types.PropertyGroup):
                     "cell (sampled; cached on disk and reused for other cameras and frames while "
                     "geometry and lights stay put); invisible clusters get an error bound of 0",
         default=False)
+    use_lower_bounds: BoolProperty(
+        name="Lower Bounds",
+        description="Prove light clusters fully visible by shaft culling and bound their error by "
+                    "(upper - lower) bound; their sub-clusters need no shadow rays. Works with "
+                    "per-pixel cuts (not with coherent block cuts)",
+        default=False)
     block_split_cut: IntProperty(
         name="Split at Cut",
         description="A block still refining with this many nodes in its cut splits in 4",

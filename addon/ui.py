@@ -50,6 +50,9 @@ class LIGHTCUTS_RENDER_PT_settings(LightcutsPanel, bpy.types.Panel):
         sub.prop(settings, "block_size")
         sub.prop(settings, "block_split_cut")
         col.prop(settings, "use_visibility_grid")
+        sub = col.column(align=True)
+        sub.active = not settings.use_block_cuts
+        sub.prop(settings, "use_lower_bounds")
 
 
 class LIGHTCUTS_VIEWLAYER_PT_passes(LightcutsPanel, bpy.types.Panel):

@@ -28,8 +28,10 @@ from .render import Renderer, RenderSettings
 MODES = {
     "plain": dict(block_cuts=False),
     "visibility grid": dict(block_cuts=False, visibility_grid=True),
+    "lower bounds": dict(block_cuts=False, lower_bounds=True),
     "block cuts": dict(block_cuts=True),
-    "combined": dict(block_cuts=True, visibility_grid=True),
+    "grid + lower": dict(block_cuts=False, visibility_grid=True, lower_bounds=True),
+    "grid + block": dict(block_cuts=True, visibility_grid=True),
 }
 
 

@@ -33,7 +33,7 @@ def render_command(args) -> int:
     settings = RenderSettings(error=args.error, max_cut=args.max_cut, spp=args.spp,
                               threads=args.threads, seed=args.seed, reference=args.reference,
                               block_cuts=args.block_cuts, block_size=args.block_size,
-                              visibility_grid=args.visibility_grid)
+                              visibility_grid=args.visibility_grid, lower_bounds=args.lower_bounds)
     try:
         settings.validate()
     except ValueError as exc:
@@ -72,6 +72,9 @@ def main(argv=None) -> int:
     r.add_argument("--block-size", type=int, default=8, help="block side in pixels for block cuts (default 8)")
     r.add_argument("--visibility-grid", action="store_true",
                    help="invisible clusters from a cached, view-independent visibility grid (seed sec. 3.1)")
+    r.add_argument("--lower-bounds", action="store_true",
+                   help="lower bounds for nodes proven fully visible by shaft culling (seed sec. 3.1; "
+                        "per-pixel cuts only)")
     r.add_argument("--threads", type=int, default=None, help="worker threads (default: all cores)")
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--width", type=int, default=None)

@@ -50,6 +50,10 @@ def test_render_settings_mapping(empty_scene):
     assert not st.visibility_grid
     props.use_visibility_grid = True
     assert make_settings(props).visibility_grid
+    props.use_lower_bounds = True
+    assert not make_settings(props).lower_bounds  # block cuts are on: not combined
+    props.use_block_cuts = False
+    assert make_settings(props).lower_bounds
 
 
 def test_builtin_panels_reused(addon):
