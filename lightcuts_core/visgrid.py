@@ -23,14 +23,15 @@ are the extreme points of the cell's surface: for a planar convex piece and
 one convex occluder the shadow is convex, so if any point of the piece is
 lit, one of its vertices is. Cluttered cells get more points:
 S_c = clip(points_per_triangle * (triangle pieces in c), points_per_cell,
-max_points_per_cell) (defaults 2, 32, 256). Lights of a node (L = 16): its
-representative, its 8 extreme lights (largest dot(y, u) over the node's
+max_points_per_cell) (defaults 2, 32, 256). Lights of a node: L_k =
+clip(1 + 8 + ceil(sqrt(lights of k)), 16, 64) (big nodes get more, since a
+false mark high in a tree hides its whole subtree): its representative, its 8 extreme lights (largest dot(y, u) over the node's
 lights for the 8 box diagonals u = (+-1, +-1, +-1), found bottom-up: the
 analogue of the clipped vertices, since for one convex occluder a point that
-sees any light of a cluster sees a vertex of the cluster's hull) and 7
+sees any light of a cluster sees a vertex of the cluster's hull) and L_k - 9
 random lights, one per stratum of the node's lights in depth-first order
-(spatially coherent), drawn afresh per pair. Directional nodes get 15 random
-lights and no extremes (a window shows an interior patch of the sky).
+(spatially coherent), drawn afresh per ray. Directional nodes get no
+extremes, only random lights (a window shows an interior patch of the sky).
 
 Each ray starts at x_i + s * n_i * eps, n_i the triangle's geometric normal,
 s = sign(dot(n_i, y_j - x_i)) (for a directional light: dot(n_i, d_j)) and
@@ -45,10 +46,11 @@ leaking through a gap onto a small part of the cell, a light of the node no
 sample hit): its effect on the image error must be measured against the
 exact reference. ``false_invisible_rate`` measures how often it happens with
 fresh points and lights (``python -m lightcuts_core.visgrid``; 4000 marked
-pairs, 128 fresh points x 16 lights each): about 0.1 % of the marked pairs in
-the partition room and the point-light room and 1.4 % in the cluttered
-conference room (floor under tables and chairs), where a false pair is seen
-from about 2 % of its cell's points (0.03 % of all checked (pair, point)). Cells
+pairs, 128 fresh points x 16 lights each): 0.03-0.1 % of the marked pairs in
+the partition room and the point-light room, ~0.2 % in the mixed room and
+1.3 % in the cluttered conference room (floor under tables and chairs),
+where a false pair is seen from about 2 % of its cell's points (0.03 % of
+all checked (pair, point) combinations). Cells
 with no surface sample get no entry (``cell_of`` gives -1 there): nothing is
 ever invisible from them.
 
@@ -60,7 +62,8 @@ children are not tested; they are marked by propagation. A visible pair stops
 at its first clear ray (rays are traced in rounds of 1, 2, 4, ... per pending
 pair), and the clear ray's light (the "witness") lies in one of the node's
 children, which is then visible with no ray at all; only the other child is
-tested at the next level. Invisible pairs cost S*L rays; visible ones a few.
+tested at the next level. Invisible pairs cost S_c * L_k rays; visible ones
+a few.
 
 Lookup
 ------
@@ -103,6 +106,7 @@ DEFAULT_PARAMS = dict(
     max_points_per_cell=256,  # most points per cell (cluttered cells)
     points_per_triangle=2,   # S_c = clip(2 * triangle pieces in the cell, S, max)
     lights_per_node=16,      # L sample lights per node (representative + L-1)
+    max_lights_per_node=64,  # big nodes: L_k = clip(1 + E + ceil(sqrt(lights)), L, this)
     extreme_lights=8,        # of which the node's extreme lights along the 8 box diagonals
     oversample=1.0,          # area samples drawn per cell ~ oversample * S
     min_cell_points=1,       # cells with fewer surface samples get no entry
@@ -540,6 +544,12 @@ class VisibilityGrid:
         # interior patch of directions, found by the random samples (measured:
         # 5x more false-invisible points with extremes on room_with_mixed_lights).
         use_ext = forest.kind != 2
+        # Lights per node: L, more for big nodes, whose few visible lights
+        # (a subtree seen through a doorway) the random samples must hit:
+        # L_k = clip(1 + E_k + ceil(sqrt(count_k)), L, max_lights_per_node).
+        n_ext_node = np.where(use_ext, extremes.shape[1], 0)
+        L_node = np.clip(1 + n_ext_node + np.ceil(np.sqrt(layout.count)).astype(np.int64), L,
+                         max(L, p["max_lights_per_node"]))
         rays = pairs_traced = 0
         pc = np.repeat(np.arange(n_cells, dtype=np.int64), len(forest.roots))
         pn = np.tile(np.asarray(forest.roots, np.int64), n_cells)
@@ -551,8 +561,8 @@ class VisibilityGrid:
             q = np.flatnonzero(need)
             pairs_traced += q.size
             vis_q, wit_q, n_rays = _test_pairs(tracer, pts_flat, nrms_flat, cell_off, pc[q], pn[q], layout,
-                                               extremes, use_ext, target, is_dir, L, eps, p["chunk_rays"],
-                                               rng)
+                                               extremes, use_ext, target, is_dir, L_node, eps,
+                                               p["chunk_rays"], rng)
             rays += n_rays
             visible = ~need
             visible[q] = vis_q
@@ -664,7 +674,7 @@ def _resolve_params(params: dict) -> dict:
         elif v is not None:
             p[name] = float(v) if name == "cell_size" else int(v)
     for name in ("max_cells", "max_depth", "points_per_cell", "max_points_per_cell", "points_per_triangle",
-                 "extreme_lights",
+                 "extreme_lights", "max_lights_per_node",
                  "lights_per_node", "min_cell_points",
                  "seed", "chunk_rays"):
         p[name] = int(p[name])
@@ -758,10 +768,10 @@ def _deepest_tested(forest, layout, tested_index):
 
 
 def _test_pairs(tracer, pts_flat, nrms_flat, cell_off, cell, node, layout, extremes, use_ext, target, is_dir,
-                L, eps, chunk_rays, rng):
+                L_node, eps, chunk_rays, rng):
     """Sampled visibility of pairs cell (P,), node (P,): S_c * L rays each
-    (S_c = cell_off[c+1] - cell_off[c] points of the cell, L lights of the
-    node), in rounds of 1, 2, 4, ... rays per still-undecided pair; a pair is
+    (S_c = cell_off[c+1] - cell_off[c] points of the cell, L = L_node[node]
+    lights of the node), in rounds of 1, 2, 4, ... rays per still-undecided pair; a pair is
     visible at its first clear ray. Ray m of a pair uses point
     (m // L + a) mod S_c and light (m + m // L + b) mod L, a and b random per
     pair: a bijection of [0, S_c L) onto the (point, light) combinations.
@@ -771,9 +781,10 @@ def _test_pairs(tracer, pts_flat, nrms_flat, cell_off, cell, node, layout, extre
     visible = np.zeros(n, bool)
     witness = np.full(n, -1, np.int64)
     n_pts = (cell_off[cell + 1] - cell_off[cell]).astype(np.int64)
-    total = n_pts * L
+    n_l = L_node[node].astype(np.int64)
+    total = n_pts * n_l
     rot_i = (rng.random(n) * n_pts).astype(np.int64)
-    rot_j = rng.integers(0, L, n)
+    rot_j = (rng.random(n) * n_l).astype(np.int64)
     undecided = np.arange(n)
     m0, step, rays = 0, 1, 0
     while undecided.size:
@@ -786,10 +797,11 @@ def _test_pairs(tracer, pts_flat, nrms_flat, cell_off, cell, node, layout, extre
             q, w = undecided[a:b], width[a:b]
             r_pair = np.repeat(q, w)
             m = np.arange(r_pair.size) - np.repeat(np.cumsum(w) - w - m0, w)
-            k = m // L
+            lr = n_l[r_pair]
+            k = m // lr
             i = (k + rot_i[r_pair]) % n_pts[r_pair]
-            j = (m + k + rot_j[r_pair]) % L
-            lpos = _sample_positions(layout, extremes, use_ext, node[r_pair], j, L, rng)
+            j = (m + k + rot_j[r_pair]) % lr
+            lpos = _sample_positions(layout, extremes, use_ext, node[r_pair], j, lr, rng)
             flat = cell_off[cell[r_pair]] + i
             clear = _clear_rays(tracer, pts_flat[flat], nrms_flat[flat], target[lpos], is_dir[lpos], eps,
                                 max(r_pair.size, 1))
@@ -879,13 +891,14 @@ def _main():  # pragma: no cover - measurement script
     ap.add_argument("--points", type=int, default=DEFAULT_PARAMS["points_per_cell"])
     ap.add_argument("--lights", type=int, default=DEFAULT_PARAMS["lights_per_node"])
     ap.add_argument("--check", type=int, default=4000, help="marked pairs to verify (0: none)")
-    ap.add_argument("--check-points", type=int, default=32, help="fresh points per verified pair")
+    ap.add_argument("--check-points", type=int, default=128, help="fresh points per verified pair")
     ap.add_argument("--check-lights", type=int, default=16, help="lights per verified pair")
     ap.add_argument("--scenes", nargs="*", default=["partition", "room", "conference"])
     args = ap.parse_args()
     makers = {
         "partition": ("partition_room(2000)", lambda: testscenes.partition_room(2000)),
         "room": ("room_with_point_lights(1000)", lambda: testscenes.room_with_point_lights(1000)),
+        "mixed": ("room_with_mixed_lights()", lambda: testscenes.room_with_mixed_lights()),
         "conference": ("conference_scene(n_lights=4000)", lambda: objscene.conference_scene(n_lights=4000)),
     }
     for name in args.scenes:
