@@ -500,7 +500,9 @@ class VisibilityGrid:
         resolution (nx, ny, nz) or max_cells (cells along the longest axis);
         max_depth (nodes of depth <= max_depth are tested); points_per_cell S;
         max_points_per_cell, points_per_triangle (S_c = clip(points_per_triangle
-        * triangle pieces, S, max_points_per_cell)); lights_per_node L;
+        * triangle pieces, S, max_points_per_cell)); lights_per_node L,
+        max_lights_per_node, extreme_lights (L_k = clip(1 + E + ceil(sqrt(
+        count_k)), L, max_lights_per_node), E extremes of positional nodes);
         oversample (area samples drawn ~ oversample * S per cell-sized patch);
         min_cell_points; seed; chunk_rays."""
         p = _resolve_params(params)
