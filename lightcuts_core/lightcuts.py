@@ -155,14 +155,18 @@ class _ParkedCuts:
         """Remove and return, sorted by point, the entries whose error bound
         exceeds threshold[pt] (points whose estimate dropped since)."""
         pt, node, mgv, err = self.arrays()
-        out = err > threshold[pt]
-        keep = ~out
-        self._chunks = [(pt[keep], node[keep], mgv[keep], err[keep])]
-        self.live -= np.bincount(pt[out], minlength=self.n_points).astype(np.int32)
-        self.max_err[:] = -1.0
-        np.maximum.at(self.max_err, pt[keep], err[keep])
-        order = np.argsort(pt[out], kind="stable")
-        return pt[out][order], node[out][order], mgv[out][order], err[out][order]
+        out = err > np.take(threshold, pt)
+        keep = np.flatnonzero(~out)
+        out = np.flatnonzero(out)
+        self._chunks = [(np.take(pt, keep), np.take(node, keep), np.take(mgv, keep, axis=0),
+                         np.take(err, keep))]
+        o_pt = np.take(pt, out)
+        self.live -= np.bincount(o_pt, minlength=self.n_points).astype(np.int32)
+        # What stays parked is <= threshold: an upper bound of max_err (exact
+        # enough: a later recheck at a lower threshold scans again).
+        np.minimum(self.max_err, threshold, out=self.max_err)
+        order = out[np.argsort(o_pt, kind="stable")]
+        return np.take(pt, order), np.take(node, order), np.take(mgv, order, axis=0), np.take(err, order)
 
 
 def _gather_kind(forest, scene, points, pt, nodes, tracer, offset_scale, timer, stats_rays, n_points,
@@ -357,29 +361,35 @@ def refine_cuts(points, forest: LightForest, scene, tracer, error: float = 0.02,
         with timer("cut_selection"):
             if want.any():
                 want = _limit_to_budget(want, f_pt, f_err, max_cut - cut_size, n_points)
-            keep = ~want
-            parked.park(f_pt[keep], f_node[keep], f_mgv[keep], f_err[keep])
-            c_pt, c_node, c_mgv, c_vis = f_pt[want], f_node[want], f_mgv[want], f_vis[want]
+            keep = np.flatnonzero(~want)
+            parked.park(np.take(f_pt, keep), np.take(f_node, keep), np.take(f_mgv, keep, axis=0),
+                        np.take(f_err, keep))
+            want = np.flatnonzero(want)
+            c_pt, c_node = np.take(f_pt, want), np.take(f_node, want)
+            c_mgv, c_vis = np.take(f_mgv, want, axis=0), np.take(f_vis, want)
             if c_pt.size == 0:
                 f_pt = f_pt[:0]
                 f_node, f_mgv, f_err, f_vis = f_node[:0], f_mgv[:0], f_err[:0], f_vis[:0]
                 in_frontier[:] = 0
                 continue
-            shared = forest.shared[c_node]
-            other = forest.other[c_node]
+            shared = np.take(forest.shared, c_node)
+            other = np.take(forest.other, c_node)
 
         # Refine: the shared child keeps M*G*V; the other child needs a ray.
         o_mgv = _gather_kind(forest, scene, points, c_pt, other, tracer, offset_scale, timer,
                              stats_rays, n_points, c_vis if full_visibility is not None else None)
         with timer("cut_selection"):
             # Estimate update: parent's estimate -> sum of the children's.
-            delta = (o_mgv - c_mgv) * forest.intensity[other]
+            delta = o_mgv - c_mgv
+            delta *= np.take(forest.intensity, other, axis=0)
             for c in range(3):
                 estimate[:, c] += np.bincount(c_pt, weights=delta[:, c], minlength=n_points)
             # New frontier: the two children of every refined node, in point order.
             f_pt = np.repeat(c_pt, 2)
-            f_node = np.stack([shared, other], axis=1).reshape(-1)
-            f_mgv = np.stack([c_mgv, o_mgv], axis=1).reshape(-1, 3)
+            f_node = np.empty(2 * c_pt.size, np.int32)
+            f_node[0::2], f_node[1::2] = shared, other
+            f_mgv = np.empty((2 * c_pt.size, 3), np.float32)
+            f_mgv[0::2], f_mgv[1::2] = c_mgv, o_mgv
             f_vis = np.repeat(c_vis, 2)  # children of a proven node are visible too
             in_frontier = np.bincount(f_pt, minlength=n_points).astype(np.int32)
         f_err = _error_bounds(forest, points, f_pt, f_node, timer)
