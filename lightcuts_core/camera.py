@@ -74,3 +74,17 @@ def generate_rays(scene, px: np.ndarray, py: np.ndarray):
         origin = eye + local @ rot.T
         direction = np.broadcast_to(-rot[:, 2], (n, 3))
     return np.ascontiguousarray(origin, np.float32), np.ascontiguousarray(direction, np.float32)
+
+
+def look_at(eye, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
+    """camera_to_world (4,4) float64 for a camera at ``eye`` looking at
+    ``target`` (the camera looks down its local -Z, local +Y is up)."""
+    eye = np.asarray(eye, np.float64)
+    f = np.asarray(target, np.float64) - eye
+    f /= np.linalg.norm(f)
+    r = np.cross(f, np.asarray(up, np.float64))
+    r /= np.linalg.norm(r)
+    u = np.cross(r, f)
+    m = np.eye(4)
+    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = r, u, -f, eye
+    return m

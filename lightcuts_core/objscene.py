@@ -42,6 +42,7 @@ import re
 import numpy as np
 
 from . import conversions
+from .camera import look_at
 from .scene import Scene, SceneError, face_normals
 
 GLOSSY_MIN = 0.1            # minimum specular albedo kept as a glossy lobe
@@ -205,18 +206,6 @@ CAMERA_EYE = (8.55, 4.9, 1.7)
 CAMERA_TARGET = (3.5, 3.4, 0.6)
 
 
-def _look_at(eye, target, up=(0.0, 0.0, 1.0)):
-    eye = np.asarray(eye, np.float64)
-    f = np.asarray(target, np.float64) - eye
-    f /= np.linalg.norm(f)
-    r = np.cross(f, np.asarray(up, np.float64))
-    r /= np.linalg.norm(r)
-    u = np.cross(r, f)
-    m = np.eye(4)
-    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = r, u, -f, eye
-    return m
-
-
 def read_fixtures(fixtures_json_path):
     """fixtures.json -> (centre (F,3), normal (F,3), u_axis (F,3), size (F,2),
     radiance (F,)) in Blender axes; u_axis is the direction of size[:, 0]
@@ -292,7 +281,7 @@ def load_conference(obj_path, fixtures_json_path, n_lights=4000, width=640, heig
         tri_normals=np.repeat(fn[:, None, :], 3, axis=1),
         tri_material=tri_material,
         mat_diffuse=diffuse, mat_specular=specular, mat_exponent=exponent,
-        camera_to_world=_look_at(CAMERA_EYE, CAMERA_TARGET), camera_type="PERSP",
+        camera_to_world=look_at(CAMERA_EYE, CAMERA_TARGET), camera_type="PERSP",
         camera_fov=float(fov), width=int(width), height=int(height),
         clip_start=0.01, clip_end=100.0,
         oriented_position=np.concatenate([p[0] for p in parts]),

@@ -26,6 +26,7 @@ import math
 import numpy as np
 
 from . import conversions
+from .camera import look_at
 from .scene import Scene, face_normals
 
 ROOM_LO = np.array([0.0, 0.0, 0.0])
@@ -55,20 +56,6 @@ _MAT = {name: i for i, name in enumerate(_MAT_NAMES)}
 # --------------------------------------------------------------------------
 # geometry helpers
 # --------------------------------------------------------------------------
-def look_at(eye, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
-    """camera_to_world (4,4) float64 for a camera at ``eye`` looking at
-    ``target`` (the camera looks down its local -Z, local +Y is up)."""
-    eye = np.asarray(eye, np.float64)
-    f = np.asarray(target, np.float64) - eye
-    f /= np.linalg.norm(f)
-    r = np.cross(f, np.asarray(up, np.float64))
-    r /= np.linalg.norm(r)
-    u = np.cross(r, f)
-    m = np.eye(4)
-    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = r, u, -f, eye
-    return m
-
-
 def _rects(axis, value, lo2, hi2):
     """Axis-aligned rectangles on the planes x[axis] = value (R,), spanning the
     other two axes (in increasing axis order) from lo2 (R,2) to hi2 (R,2).
