@@ -230,9 +230,11 @@ class FullVisibility:
     (lowerbounds.lower_bound_mg) and its error at most (upper - lower) bound;
     its descendants are then visible too and need no shadow ray.
 
-    Shafts start where shadow rays start (x + geo_normal * offset) and the
-    node boxes are widened by 3 offsets, so an empty shaft contains every
-    shadow ray to the node's lights. Directional nodes are never proven (their
+    Shafts start where shadow rays start (x + geo_normal * offset). A shadow
+    ray leaves that apex along the direction from x to the light and stops
+    2 offsets short, so it ends within one offset of the segment from the
+    apex to the light: the node boxes are widened by 1.5 offsets, and an
+    empty shaft then contains every shadow ray to the node's lights. Directional nodes are never proven (their
     shaft is unbounded)."""
 
     def __init__(self, scene, forest: "LightForest", offset_scale: float, bvh=None):
@@ -269,7 +271,7 @@ class FullVisibility:
         """(E,) bool: the shaft from each point to its node's box is empty."""
         from .shaft import shafts_empty
         apex = np.take(points.geo_normal, pt, axis=0) * self.offset + np.take(points.position, pt, axis=0)
-        pad = 3 * self.offset
+        pad = np.float32(1.5) * self.offset
         empty = shafts_empty(self.bvh, apex, np.take(forest.bbox_min, nodes, axis=0) - pad,
                              np.take(forest.bbox_max, nodes, axis=0) + pad)
         self.shafts_tested += int(pt.size)
