@@ -58,6 +58,9 @@ class LightForest:
     n_lights: int
     build_seconds: float = 0.0
     omni_tree: object = None  # the omni LightTree (its node ids are forest ids 0..K_omni-1)
+    # (K,) float32 max over channels of I_node / I_parent (0 at roots): a
+    # child's error bound is at most its parent's times this ratio.
+    parent_ratio: np.ndarray | None = None
 
     @classmethod
     def build(cls, scene, seed: int = 0) -> "LightForest":
@@ -101,8 +104,26 @@ class LightForest:
             cat[key] = np.ascontiguousarray(cat[key], np.float32)
         for key in ("rep", "shared", "other"):
             cat[key] = cat[key].astype(np.int32)
+        cat["parent_ratio"] = _parent_ratio(cat["intensity"], cat["shared"], cat["other"])
         return cls(roots=np.asarray(roots, np.int32), n_lights=scene.n_lights,
                    build_seconds=time.perf_counter() - t0, omni_tree=omni_tree, **cat)
+
+
+def _parent_ratio(intensity, shared, other):
+    """(K,) max_c I_child,c / I_parent,c for every node (0 at the roots).
+
+    The upper bound of M*G over a parent's box holds for every light of its
+    children (Walter et al. 2005, sec. 4.1: bounds only shrink down the tree),
+    so err_child = lum(ub_child * I_child) <= lum(ub_parent * I_child)
+    <= err_parent * max_c (I_child,c / I_parent,c)."""
+    ratio = np.zeros(intensity.shape[0], np.float32)
+    parents = np.flatnonzero(shared >= 0)
+    for children in (shared[parents], other[parents]):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = np.where(intensity[parents] > 0, intensity[children] / intensity[parents], 0)
+        # float32 safety: a little above the exact ratio.
+        ratio[children] = r.max(axis=1) * np.float32(1 + 1e-6)
+    return ratio
 
 
 @dataclasses.dataclass
@@ -331,6 +352,7 @@ def refine_cuts(points, forest: LightForest, scene, tracer, error: float = 0.02,
         in_frontier = np.bincount(f_pt, minlength=n_points).astype(np.int32)
 
     while True:
+        pulled = False
         with timer("cut_selection"):
             threshold = (error * (estimate @ LUM.astype(np.float64))).astype(np.float32)
             if f_pt.size == 0:
@@ -343,6 +365,14 @@ def refine_cuts(points, forest: LightForest, scene, tracer, error: float = 0.02,
                 f_pt, f_node, f_mgv, f_err = parked.pull(recheck)
                 f_vis = np.zeros(f_pt.size, bool)  # (parking forgets the proof; safe)
                 in_frontier = np.bincount(f_pt, minlength=n_points).astype(np.int32)
+                pulled = True
+        if pulled:
+            # Parked bounds may be inherited from the parent (looser): bound
+            # the pulled nodes exactly before deciding.
+            f_err = _error_bounds(forest, points, f_pt, f_node, timer)
+            if point_cell is not None:
+                apply_invisibility(f_err, visibility, point_cell[f_pt], f_node)
+        with timer("cut_selection"):
             cut_size = parked.live + in_frontier
             want = f_err > threshold[f_pt]
             want &= cut_size[f_pt] < max_cut
@@ -369,6 +399,7 @@ def refine_cuts(points, forest: LightForest, scene, tracer, error: float = 0.02,
             want = np.flatnonzero(want)
             c_pt, c_node = np.take(f_pt, want), np.take(f_node, want)
             c_mgv, c_vis = np.take(f_mgv, want, axis=0), np.take(f_vis, want)
+            c_err = np.take(f_err, want)
             if c_pt.size == 0:
                 f_pt = f_pt[:0]
                 f_node, f_mgv, f_err, f_vis = f_node[:0], f_mgv[:0], f_err[:0], f_vis[:0]
@@ -394,7 +425,14 @@ def refine_cuts(points, forest: LightForest, scene, tracer, error: float = 0.02,
             f_mgv[0::2], f_mgv[1::2] = c_mgv, o_mgv
             f_vis = np.repeat(c_vis, 2)  # children of a proven node are visible too
             in_frontier = np.bincount(f_pt, minlength=n_points).astype(np.int32)
-        f_err = _error_bounds(forest, points, f_pt, f_node, timer)
+            # A child's bound is at most its parent's times the intensity
+            # ratio; only children that this cannot settle are bounded exactly.
+            # (Not below a proven node: its error is upper - lower bound.)
+            f_err = np.repeat(c_err, 2) * np.take(forest.parent_ratio, f_node)
+            f_err[np.take(forest.leaf, f_node)] = 0
+            exact = np.flatnonzero((f_err > np.take(threshold, f_pt)) | f_vis)
+        if exact.size:
+            f_err[exact] = _error_bounds(forest, points, np.take(f_pt, exact), np.take(f_node, exact), timer)
         if point_cell is not None:
             apply_invisibility(f_err, visibility, point_cell[f_pt], f_node)
         if full_visibility is not None and f_vis.any():
