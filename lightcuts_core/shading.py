@@ -309,7 +309,7 @@ def eval_mg(kind: str, points: ShadingPoints, point_idx, lights, light_idx):
     if kind == "omni":
         all_cos_half = _light_array(lights, "omni_spot_cos_half")
         # (no spot light at all: skip the per-pair gather)
-        any_spot = all_cos_half.shape[0] > light_idx.shape[0] or bool((all_cos_half >= -1).any())
+        any_spot = bool((all_cos_half >= -1).any())
         cos_half = take(all_cos_half, light_idx) if any_spot else None
         spot_rows = cos_half >= -1 if any_spot else None
         if any_spot and spot_rows.any():
