@@ -92,7 +92,7 @@ import numpy as np
 
 from .conversions import concentric_disk
 from .scene import face_normals
-from .shading import LUMINANCE
+from .shading import LUMINANCE, orthonormal_basis
 from .shadow import shadow_offset
 
 _LUM64 = LUMINANCE.astype(np.float64)
@@ -191,24 +191,12 @@ def light_powers(scene) -> dict:
 # --------------------------------------------------------------------------
 # sampling helpers (float64)
 # --------------------------------------------------------------------------
-def _basis(n: np.ndarray):
-    """(t, b) (R,3) completing unit n (R,3) to an orthonormal frame (Duff et
-    al. 2017, branchless)."""
-    nx, ny, nz = n[:, 0], n[:, 1], n[:, 2]
-    s = np.copysign(1.0, nz)
-    a = -1.0 / (s + nz)
-    bb = nx * ny * a
-    t = np.stack([1.0 + s * nx * nx * a, s * bb, -s * nx], axis=1)
-    b = np.stack([bb, s + ny * ny * a, -ny], axis=1)
-    return t, b
-
-
 def _cosine_directions(n: np.ndarray, u1: np.ndarray, u2: np.ndarray) -> np.ndarray:
     """Cosine-weighted directions (R,3) about unit n (R,3), pdf cos/pi:
     Malley's method on the concentric disk point of (u1, u2)."""
     x, y = concentric_disk(u1, u2)
     z = np.sqrt(np.maximum(0.0, 1.0 - x * x - y * y))
-    t, b = _basis(n)
+    t, b = orthonormal_basis(n)
     d = x[:, None] * t + y[:, None] * b + z[:, None] * n
     return d / np.linalg.norm(d, axis=1, keepdims=True)
 
@@ -304,7 +292,7 @@ def _emit(scene, n: int, rng: np.random.Generator, offset: float):
             a = 2.0 * math.pi * u2[sel[sp]]
             axis = scene.omni_spot_axis[ls].astype(np.float64)
             axis /= np.linalg.norm(axis, axis=1, keepdims=True)
-            t, b = _basis(axis)
+            t, b = orthonormal_basis(axis)
             d[sp] = (r * np.cos(a))[:, None] * t + (r * np.sin(a))[:, None] * b + cz[:, None] * axis
         d /= np.linalg.norm(d, axis=1, keepdims=True)
         direction[sel] = d
@@ -328,7 +316,7 @@ def _emit(scene, n: int, rng: np.random.Generator, offset: float):
         to_light = scene.directional_direction[li].astype(np.float64)
         to_light /= np.linalg.norm(to_light, axis=1, keepdims=True)
         x, y = concentric_disk(u1[sel], u2[sel])                      # uniform on the unit disk
-        t, b = _basis(to_light)
+        t, b = orthonormal_basis(to_light)
         # disk of radius R perpendicular to d, centred at c + 1.01 R d:
         # outside the bounding sphere, so every scene point lies in front of it
         origin[sel] = (centre + (1.01 * radius + offset) * to_light

@@ -61,7 +61,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .shading import ShadingPoints
+from .shading import ShadingPoints, orthonormal_basis
 
 COS_EPS = 2e-6
 CONE_COS_WIDEN = 4e-7
@@ -71,17 +71,6 @@ BOX_MARGIN = 1e-9            # float64 rounding of the projections (relative to 
 
 _INV_PI = 1.0 / np.pi
 _INV_2PI = 0.5 / np.pi
-
-
-def _basis64(z: np.ndarray):
-    """Unit z (R,3) float64 -> orthonormal t, b (Duff et al. 2017)."""
-    nx, ny, nz = z[:, 0], z[:, 1], z[:, 2]
-    sign = np.copysign(1.0, nz)
-    a = -1.0 / (sign + nz)
-    b = nx * ny * a
-    t = np.stack([1 + sign * nx * nx * a, sign * b, -sign * nx], axis=1)
-    bb = np.stack([b, sign + ny * ny * a, -ny], axis=1)
-    return t, bb
 
 
 def _unit64(v) -> np.ndarray:
@@ -103,7 +92,7 @@ def _cos_min(c, h, margin, z):
     and the sine of the same bounding angle: (cos_lb, sin_ub) (R,) float64;
     cos_lb = 0, sin_ub = 1 where the box reaches z's horizon (m_z <= 0)."""
     z = _unit64(z)
-    t, b = _basis64(z)
+    t, b = orthonormal_basis(z)
     lx, hx = _project(c, h, margin, t)
     ly, hy = _project(c, h, margin, b)
     mz, _ = _project(c, h, margin, z)

@@ -11,7 +11,7 @@ import pytest
 from lightcuts_core import instant_radiosity as ir
 from lightcuts_core.raytrace import Tracer
 from lightcuts_core.scene import Scene, face_normals
-from lightcuts_core.shading import LUMINANCE, ShadingPoints, eval_mg, spot_factor
+from lightcuts_core.shading import LUMINANCE, ShadingPoints, eval_mg, orthonormal_basis, spot_factor
 
 RHO = np.array([0.5, 0.6, 0.7])
 HALF = 10.0          # the plane is the square [-HALF, HALF]^2 at z = 0
@@ -315,7 +315,7 @@ def path_traced_indirect(scene, tracer, x, nx, rho_x, intensity, n_dir, rng):
     cos_y / r^2 * V(y, light)."""
     u = rng.random((2, n_dir))
     r, phi = np.sqrt(u[0]), 2 * math.pi * u[1]
-    t, b = ir._basis(np.broadcast_to(nx, (n_dir, 3)).astype(np.float64))
+    t, b = orthonormal_basis(np.ascontiguousarray(np.broadcast_to(nx, (n_dir, 3)), np.float64))
     w = (r * np.cos(phi))[:, None] * t + (r * np.sin(phi))[:, None] * b + np.sqrt(1 - u[0])[:, None] * nx
     origin = np.broadcast_to(x + 1e-5 * nx, (n_dir, 3))
     y, ny, rho_y = _hit_frame(scene, tracer, origin, w)
