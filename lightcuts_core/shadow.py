@@ -16,6 +16,18 @@ def shadow_offset(scene) -> float:
     return 1e-4 * max(scene.diagonal(), 1e-3)
 
 
+def _ray_origins(points, offset_scale):
+    """(P,3) shadow-ray origins x + geo_normal * offset, computed once per
+    batch of shading points and kept on it."""
+    cached = getattr(points, "_shadow_origins", None)
+    if cached is None or cached[0] != float(offset_scale):
+        origin = points.geo_normal * np.float32(offset_scale)
+        origin += points.position
+        cached = (float(offset_scale), origin)
+        points._shadow_origins = cached
+    return cached[1]
+
+
 def shadowed_mg(kind, points, pt, light, scene, tracer, offset_scale, timer, known_visible=None):
     """Pairs pt (E,), light (E,) of one light kind. known_visible (E,) bool:
     pairs proven visible (an empty shaft, seed sec. 3.1) need no ray.
@@ -34,9 +46,7 @@ def shadowed_mg(kind, points, pt, light, scene, tracer, offset_scale, timer, kno
     pl = np.take(pt, lit)
     with timer("cut_selection"):
         # Start above the surface along the (viewer-side) geometric normal.
-        origin = np.take(points.geo_normal, pl, axis=0)
-        origin *= np.float32(offset_scale)
-        origin += np.take(points.position, pl, axis=0)
+        origin = np.take(_ray_origins(points, offset_scale), pl, axis=0)
         tfar = np.take(dist, lit) - np.float32(2 * offset_scale)
         tfar[~np.isfinite(tfar)] = np.float32(1e30)
     with timer("shadow_rays"):
