@@ -64,6 +64,26 @@ def render_cycles(kind, samples, seed, tmpdir):
     return read_rgb(path)
 
 
+def converge(render, label, samples, path):
+    """Average two renders `render(samples // 2, seed)` (seeds 1 and 2) into a
+    reference written to `path`, with the rms per-pixel relative noise
+    estimated from their difference in the header; prints a summary line."""
+    t0 = time.time()
+    a = render(samples // 2, 1)
+    b = render(samples // 2, 2)
+    ref = 0.5 * (a + b)
+    y = ref @ LUMINANCE
+    mask = y > 0.01 * y.mean()
+    noise = np.abs((a - b) @ LUMINANCE)[mask] / 2 / y[mask]
+    # |N(0, s)| has mean s sqrt(2/pi): report the rms estimate
+    noise_rel = float(np.sqrt(np.mean(noise ** 2)))
+    write_rgb(path, ref, {"lightcuts:samples": samples, "lightcuts:noise_rel": noise_rel,
+                          "lightcuts:kind": label})
+    print(f"{label}: {samples} spp, {time.time() - t0:.1f} s, per-pixel relative noise (rms) "
+          f"{100 * noise_rel:.3f}%, mean luminance {y.mean():.5g}, {os.path.getsize(path)} bytes -> {path}",
+          flush=True)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("kinds", nargs="*", default=list(matched_scenes.KINDS))
@@ -72,22 +92,8 @@ def main(argv=None):
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         for kind in args.kinds:
-            samples = args.samples or DEFAULT_SAMPLES[kind]
-            t0 = time.time()
-            a = render_cycles(kind, samples // 2, 1, tmp)
-            b = render_cycles(kind, samples // 2, 2, tmp)
-            ref = 0.5 * (a + b)
-            y = ref @ LUMINANCE
-            mask = y > 0.01 * y.mean()
-            noise = np.abs((a - b) @ LUMINANCE)[mask] / 2 / y[mask]
-            # |N(0, s)| has mean s sqrt(2/pi): report the rms estimate
-            noise_rel = float(np.sqrt(np.mean(noise ** 2)))
-            path = os.path.join(args.out, f"cycles_{kind}.exr")
-            write_rgb(path, ref, {"lightcuts:samples": samples, "lightcuts:noise_rel": noise_rel,
-                                  "lightcuts:kind": kind})
-            print(f"{kind}: {samples} spp, {time.time() - t0:.1f} s, per-pixel relative noise (rms) "
-                  f"{100 * noise_rel:.3f}%, mean luminance {y.mean():.5g}, {os.path.getsize(path)} bytes -> {path}",
-                  flush=True)
+            converge(lambda n, seed: render_cycles(kind, n, seed, tmp), kind,
+                     args.samples or DEFAULT_SAMPLES[kind], os.path.join(args.out, f"cycles_{kind}.exr"))
 
 
 if __name__ == "__main__":

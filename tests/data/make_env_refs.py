@@ -18,9 +18,6 @@ import argparse
 import os
 import sys
 import tempfile
-import time
-
-import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
@@ -30,7 +27,7 @@ import bpy  # noqa: E402
 
 import env_scenes  # noqa: E402
 import matched_scenes  # noqa: E402
-from make_cycles_refs import LUMINANCE, read_rgb, write_rgb  # noqa: E402
+from make_cycles_refs import converge, read_rgb  # noqa: E402
 
 DEFAULT_SAMPLES = {"bright": 8192, "constant": 8192}
 
@@ -52,21 +49,8 @@ def main(argv=None):
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         for kind in args.kinds:
-            samples = args.samples or DEFAULT_SAMPLES[kind]
-            t0 = time.time()
-            a = render_cycles(kind, samples // 2, 1, tmp)
-            b = render_cycles(kind, samples // 2, 2, tmp)
-            ref = 0.5 * (a + b)
-            y = ref @ LUMINANCE
-            mask = y > 0.01 * y.mean()
-            noise = np.abs((a - b) @ LUMINANCE)[mask] / 2 / y[mask]
-            noise_rel = float(np.sqrt(np.mean(noise ** 2)))
-            path = os.path.join(args.out, f"env_{kind}.exr")
-            write_rgb(path, ref, {"lightcuts:samples": samples, "lightcuts:noise_rel": noise_rel,
-                                  "lightcuts:kind": f"env_{kind}"})
-            print(f"env_{kind}: {samples} spp, {time.time() - t0:.1f} s, per-pixel relative noise (rms) "
-                  f"{100 * noise_rel:.3f}%, mean luminance {y.mean():.5g}, {os.path.getsize(path)} bytes -> {path}",
-                  flush=True)
+            converge(lambda n, seed: render_cycles(kind, n, seed, tmp), f"env_{kind}",
+                     args.samples or DEFAULT_SAMPLES[kind], os.path.join(args.out, f"env_{kind}.exr"))
 
 
 if __name__ == "__main__":
