@@ -212,3 +212,109 @@ def cycles_settings(scene, samples: int, seed: int = 1, threads: int = 2):
     scene.view_settings.gamma = 1.0
     scene.render.image_settings.file_format = "OPEN_EXR"
     scene.render.image_settings.color_depth = "32"
+
+
+# --------------------------------------------------------------------------
+# Cornell-like closed room with indirect light (issue 4)
+# --------------------------------------------------------------------------
+# The same room as lightcuts_core.testscenes.cornell_box: x, y, z in [0, 2] m,
+# red wall x = 0, green wall x = 2, everything else white (Cornell's measured
+# albedos), two closed white boxes sunk 1 cm into the floor, a 0.5 m square
+# area light facing down 1 cm below the ceiling of radiance 12 W/(sr m^2),
+# i.e. power P = L A pi. The front wall (y = 0) closes the room behind the
+# camera. Rendered by Cycles with diffuse bounces (cycles_settings_bounces).
+CORNELL_WIDTH, CORNELL_HEIGHT = 96, 72
+CORNELL_MATERIALS = {"white": (0.725, 0.71, 0.68), "red": (0.63, 0.065, 0.05), "green": (0.14, 0.45, 0.091)}
+CORNELL_SINK = 0.01
+CORNELL_BOXES = (((0.35, 0.45, -CORNELL_SINK), (0.95, 1.05, 0.6)),     # short box
+                 ((1.05, 0.90, -CORNELL_SINK), (1.65, 1.50, 1.2)))     # tall box
+CORNELL_LIGHT = dict(center=(1.0, 1.0, 1.99), size=0.5, radiance=12.0)
+CORNELL_BOUNCES = 4
+
+
+def _closed_box(lo, hi, inward=False):
+    """An axis-aligned box lo..hi with all six faces (vertices, faces),
+    face normals outwards (inward=True: towards the centre)."""
+    (x0, y0, z0), (x1, y1, z1) = lo, hi
+    v = [(x0, y0, z0), (x1, y0, z0), (x1, y1, z0), (x0, y1, z0),
+         (x0, y0, z1), (x1, y0, z1), (x1, y1, z1), (x0, y1, z1)]
+    # outward-facing quads: -z, +z, -y, +x, +y, -x
+    f = [(0, 3, 2, 1), (4, 5, 6, 7), (0, 1, 5, 4), (1, 2, 6, 5), (2, 3, 7, 6), (3, 0, 4, 7)]
+    if inward:
+        f = [tuple(reversed(q)) for q in f]
+    return v, f
+
+
+def build_cornell(width=CORNELL_WIDTH, height=CORNELL_HEIGHT):
+    """A fresh bpy state holding the Cornell room (Diffuse BSDF roughness 0,
+    black world, the area light invisible to the camera)."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    scene.render.resolution_x = int(width)
+    scene.render.resolution_y = int(height)
+    scene.render.resolution_percentage = 100
+    scene.render.film_transparent = False
+    world = bpy.data.worlds.new("World")
+    scene.world = world
+    world.color = (0, 0, 0)
+    if world.node_tree is None:
+        world.use_nodes = True
+    bg = next(n for n in world.node_tree.nodes if n.bl_idname == "ShaderNodeBackground")
+    bg.inputs["Color"].default_value = (0, 0, 0, 1)
+    bg.inputs["Strength"].default_value = 0.0
+
+    mats = {name: _diffuse_material(f"Cornell_{name}", colour) for name, colour in CORNELL_MATERIALS.items()}
+    # the shell: one mesh, faces towards the inside; slots white, red, green
+    v, f = _closed_box((0.0, 0.0, 0.0), (2.0, 2.0, 2.0), inward=True)
+    me = bpy.data.meshes.new("Room")
+    me.from_pydata(v, [], f)
+    me.validate()
+    for name in ("white", "red", "green"):
+        me.materials.append(mats[name])
+    # face order of _closed_box: -z, +z, -y, +x, +y, -x
+    me.polygons.foreach_set("material_index", [0, 0, 0, 2, 0, 1])
+    me.update()
+    room = bpy.data.objects.new("Room", me)
+    scene.collection.objects.link(room)
+    for k, (lo, hi) in enumerate(CORNELL_BOXES):
+        v, f = _closed_box(lo, hi)
+        _mesh_object(scene, f"CornellBox{k}", v, f, mats["white"])
+
+    cam = bpy.data.cameras.new("Camera")
+    cam.lens_unit = "FOV"
+    cam.angle = math.radians(60.0)
+    cam.sensor_fit = "AUTO"
+    cam.clip_start = 0.01
+    cam.clip_end = 100.0
+    cam_ob = bpy.data.objects.new("Camera", cam)
+    cam_ob.location = (1.0, 0.1, 1.0)
+    scene.collection.objects.link(cam_ob)
+    _aim(cam_ob, (1.0, 2.0, 1.0))
+    scene.camera = cam_ob
+
+    c = CORNELL_LIGHT
+    power = c["radiance"] * c["size"] ** 2 * math.pi      # P = L A pi (Cycles' area convention)
+    # the default area light faces -Z (down); out of the camera's view anyway
+    _light(scene, "CornellLight", "AREA", c["center"], power, shape="SQUARE", size=c["size"])
+    bpy.context.view_layer.update()
+    return scene
+
+
+def cycles_settings_bounces(scene, samples: int, seed: int = 1, threads: int = 2,
+                            diffuse_bounces: int = CORNELL_BOUNCES):
+    """cycles_settings with diffuse interreflection: ``diffuse_bounces``
+    diffuse bounces after the camera hit (max_bounces the same; glossy,
+    transmission, volume 0), no clamping, caustics and the glossy filter as
+    Blender's defaults (they only act on glossy paths: none here)."""
+    cycles_settings(scene, samples, seed, threads)
+    c = scene.cycles
+    c.max_bounces = int(diffuse_bounces)
+    c.diffuse_bounces = int(diffuse_bounces)
+    c.glossy_bounces = 0
+    c.transmission_bounces = 0
+    c.volume_bounces = 0
+    c.sample_clamp_direct = 0.0
+    c.sample_clamp_indirect = 0.0
+    c.blur_glossy = 0.0
+    c.caustics_reflective = True
+    c.caustics_refractive = True

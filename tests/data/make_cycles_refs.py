@@ -10,6 +10,13 @@ tests/data/cycles_<kind>.exr (RGB float32, zip). The half-difference of the
 two renders estimates the noise of the average; it is printed and stored in
 the EXR header ("lightcuts:noise_rel", mean per-pixel relative luminance
 noise over the pixels brighter than 1% of the mean).
+
+Kind "cornell" (issue 4, indirect light): the closed Cornell room of
+matched_scenes.build_cornell with diffuse interreflection
+(matched_scenes.cycles_settings_bounces: diffuse bounces = max bounces = 4,
+as the Lightcuts engine's default indirect_bounces; glossy and transmission
+0; no clamping; the same pixel-centre filter), written as
+tests/data/cycles_cornell.exr.
 """
 
 from __future__ import annotations
@@ -30,8 +37,11 @@ import OpenImageIO as oiio  # noqa: E402
 
 import matched_scenes  # noqa: E402
 
+# 4,096 (2 x 2,048): per-pixel noise 0.67% rms, 232 s on the shared 2 cores
+CORNELL_SAMPLES = 4096
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
-DEFAULT_SAMPLES = {"point": 16384, "spot": 16384, "area": 16384, "sun": 4096, "world": 16384}
+DEFAULT_SAMPLES = {"point": 16384, "spot": 16384, "area": 16384, "sun": 4096, "world": 16384,
+                   "cornell": CORNELL_SAMPLES}
 
 
 def read_rgb(path):
@@ -56,8 +66,12 @@ def write_rgb(path, rgb, attributes=None):
 
 
 def render_cycles(kind, samples, seed, tmpdir):
-    scene = matched_scenes.build_scene(kind)
-    matched_scenes.cycles_settings(scene, samples, seed)
+    if kind == "cornell":
+        scene = matched_scenes.build_cornell()
+        matched_scenes.cycles_settings_bounces(scene, samples, seed)
+    else:
+        scene = matched_scenes.build_scene(kind)
+        matched_scenes.cycles_settings(scene, samples, seed)
     path = os.path.join(tmpdir, f"{kind}_{seed}.exr")
     scene.render.filepath = path
     bpy.ops.render.render(write_still=True)
@@ -86,10 +100,14 @@ def converge(render, label, samples, path):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("kinds", nargs="*", default=list(matched_scenes.KINDS))
+    kinds = list(matched_scenes.KINDS) + ["cornell"]
+    ap.add_argument("kinds", nargs="*", default=kinds, help=f"any of {', '.join(kinds)} (default: all)")
     ap.add_argument("--samples", type=int, default=None, help="total samples (split over two seeds)")
     ap.add_argument("--out", default=HERE)
     args = ap.parse_args(argv)
+    unknown = sorted(set(args.kinds) - set(kinds))
+    if unknown:
+        ap.error(f"unknown kinds {unknown}: expected any of {kinds}")
     with tempfile.TemporaryDirectory() as tmp:
         for kind in args.kinds:
             converge(lambda n, seed: render_cycles(kind, n, seed, tmp), kind,
