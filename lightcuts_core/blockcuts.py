@@ -25,7 +25,7 @@ import numpy as np
 
 from .bounds import BOUND_INFLATE, BOX_MARGIN, emitter_cos_ub
 from .lightcuts import (KINDS, LUM, CutResult, LightForest, _error_bounds, _gather_kind, _limit_to_budget,
-                        apply_invisibility)
+                        apply_invisibility, group_radiance)
 from .shadow import shadow_offset
 from .timing import PhaseTimer
 
@@ -120,7 +120,7 @@ class _Groups:
             self.geom[key] = np.concatenate([self.geom[key], value]) if key in self.geom else value
 
 
-def group_upper_bound_mg(kind, geom, g, bbox_min, bbox_max, cone_axis=None, cone_cos=None):
+def group_upper_bound_mg(kind, geom, g, bbox_min, bbox_max, cone_axis=None, cone_cos=None, min_d2=None):
     """Upper bound (R,3) of M*G over every light of a node and every point of
     a block, for R (block g (R,), node box) pairs.
 
@@ -129,7 +129,8 @@ def group_upper_bound_mg(kind, geom, g, bbox_min, bbox_max, cone_axis=None, cone
     eval_mg's p - x lies in it). Cosines against a cone of directions (the
     block's normals, mirror directions, or the node's emitter normals) are
     bounded with the box trick about the cone axis widened by the cone's
-    half-angle, as for oriented lights (Walter et al. 2005, sec. 4.1)."""
+    half-angle, as for oriented lights (Walter et al. 2005, sec. 4.1).
+    min_d2 (R,) or None: clamped VPL nodes, G uses max(d^2, min_d2)."""
     if kind == "directional":
         lo, hi = bbox_min, bbox_max  # unit directions towards the lights
     else:
@@ -156,6 +157,8 @@ def group_upper_bound_mg(kind, geom, g, bbox_min, bbox_max, cone_axis=None, cone
         return mat * BOUND_INFLATE
     gap = np.maximum(np.maximum(lo, -hi), 0)
     d2 = (gap * gap).sum(axis=1)
+    if min_d2 is not None:
+        d2 = np.maximum(d2, min_d2)
     inside = d2 <= 0
     geo = np.divide(BOUND_INFLATE, d2, out=np.zeros_like(d2), where=~inside)
     if kind == "oriented":
@@ -188,8 +191,11 @@ def _group_errors(forest: LightForest, groups: _Groups, g, nodes, timer, visibil
             if sel.size == 0:
                 continue
             nd = nodes[sel]
+            min_d2 = None
+            if forest.has_indirect and k == 1:
+                min_d2 = np.where(forest.group[nd] == 1, np.float32(forest.vpl_min_d2), np.float32(0))
             ub = group_upper_bound_mg(kind, groups.geom, g[sel], forest.bbox_min[nd], forest.bbox_max[nd],
-                                      forest.cone_axis[nd], forest.cone_cos[nd])
+                                      forest.cone_axis[nd], forest.cone_cos[nd], min_d2)
             with np.errstate(invalid="ignore"):
                 e = (ub * forest.intensity[nd]) @ LUM
             err[sel] = np.where(np.isnan(e), np.inf, e)
@@ -447,6 +453,7 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
         contrib = pool.data[pk_off[rep_] + within] * forest.intensity[pk_node[rep_]]
         radiance = np.stack([np.bincount(pt, weights=contrib[:, c], minlength=n_points) for c in range(3)],
                             axis=1)
+        indirect = group_radiance(forest, pt, pk_node[rep_], contrib, n_points)
         n_groups = groups.start.size
         cut_g = np.bincount(pk_g, minlength=n_groups)
         err_g = np.bincount(pk_g, weights=pk_err, minlength=n_groups)
@@ -457,4 +464,5 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
         inverse = np.empty_like(order)
         inverse[order] = np.arange(n_points)
     timings["block_size"] = block[inverse]
-    return CutResult(radiance[inverse], cut_size[inverse], stats_rays[inverse], err_sum[inverse], timings)
+    return CutResult(radiance[inverse], cut_size[inverse], stats_rays[inverse], err_sum[inverse], timings,
+                     None if indirect is None else indirect[inverse])

@@ -194,9 +194,10 @@ def _emitter_cos_cols(cone_frame, cos_b, sin_b, c2, s, m2):
     return cos_ub
 
 
-def _geometric(lo, nhi):
-    """(d2, inside, G_ub = BOUND_INFLATE / d_min^2, inf inside) from the box
-    of p - x: per axis gap max(lo, -hi, 0)."""
+def _geometric(lo, nhi, min_d2=0.0):
+    """(G_ub = BOUND_INFLATE / max(d_min^2, min_d2), inside) from the box of
+    p - x: per axis gap max(lo, -hi, 0); inf inside the box unless min_d2 > 0
+    (clamped VPLs: G = cos / max(d^2, d_clamp^2) <= 1 / d_clamp^2)."""
     d2 = None
     for k in range(3):
         gap = np.maximum(lo[k], nhi[k])
@@ -206,6 +207,8 @@ def _geometric(lo, nhi):
             d2 = gap
         else:
             d2 += gap
+    if min_d2 > 0:
+        np.maximum(d2, np.float32(min_d2), out=d2)
     inside = d2 <= 0
     with np.errstate(divide="ignore"):
         g = np.divide(BOUND_INFLATE, d2, out=d2)
@@ -292,7 +295,7 @@ def emitter_cos_ub(c: np.ndarray, h: np.ndarray, margin: np.ndarray,
     return _emitter_cos_cols(_frame_cols(frame), cos_b, sin_b, c2, s, m2)
 
 
-def _upper_bound_chunk(kind, points, sel, bbox_min, bbox_max, cone, any_glossy):
+def _upper_bound_chunk(kind, points, sel, bbox_min, bbox_max, cone, any_glossy, min_d2=0.0):
     x = None if kind == "directional" else _pick(points.position, sel)
     lo, nhi, c2, s, m2 = _box(bbox_min, bbox_max, x)
     # Material term (sec. 4.1): rho_d/pi + rho_s (n+2)/(2pi) cos_lobe_ub^n,
@@ -309,7 +312,7 @@ def _upper_bound_chunk(kind, points, sel, bbox_min, bbox_max, cone, any_glossy):
         # G = 1
         mat *= BOUND_INFLATE
         return mat
-    g, inside = _geometric(lo, nhi)
+    g, inside = _geometric(lo, nhi, min_d2)
     if cone is not None:
         g *= _emitter_cos_cols(*cone, c2, s, m2)
     ii = np.flatnonzero(inside) if inside.any() else None
@@ -324,7 +327,7 @@ def _upper_bound_chunk(kind, points, sel, bbox_min, bbox_max, cone, any_glossy):
 
 
 def upper_bound_mg(kind: str, points: ShadingPoints, point_idx, bbox_min, bbox_max,
-                   cone_axis=None, cone_cos=None) -> np.ndarray:
+                   cone_axis=None, cone_cos=None, min_d2: float = 0.0) -> np.ndarray:
     """Upper bound of M*G over all lights of a node, for R pairs.
 
     kind: "omni", "oriented" or "directional".
@@ -333,6 +336,7 @@ def upper_bound_mg(kind: str, points: ShadingPoints, point_idx, bbox_min, bbox_m
         directions for directional lights), gathered for the pairs.
     cone_axis (R,3), cone_cos (R,): the node's cone of light normals
         (oriented only; None = whole sphere).
+    min_d2: clamped VPLs (Scene.vpl_clamp^2): G uses max(d^2, min_d2).
 
     Returns (R,3) float32 >= mg of every light of the node (per channel),
     inf where x lies inside or on the node's box (omni, oriented; 0 in a
@@ -360,7 +364,7 @@ def upper_bound_mg(kind: str, points: ShadingPoints, point_idx, bbox_min, bbox_m
         if kind == "oriented" and cone_axis is not None:
             cone = (_frame_cols(frame[a:b]), cos_b[a:b], sin_b[a:b])
         out[a:b] = _upper_bound_chunk(kind, points, sel, bbox_min[a:b], bbox_max[a:b], cone,
-                                      any_glossy)
+                                      any_glossy, min_d2)
     return out
 
 
@@ -391,7 +395,7 @@ class NodeTable:
             self.cone = cone
 
 
-def _error_chunk(kind, points, pt, table, nodes, any_glossy, out):
+def _error_chunk(kind, points, pt, table, nodes, any_glossy, out, min_d2=0.0):
     node = np.take(table.base, nodes, axis=0)
     x = None if kind == "directional" else np.take(points.position, pt, axis=0)
     lo, nhi, c2, s, m2 = _box(node[:, 0:3], node[:, 3:6], x)
@@ -422,7 +426,7 @@ def _error_chunk(kind, points, pt, table, nodes, any_glossy, out):
         cg *= BOUND_INFLATE
         np.multiply(cg, mat, out=out)
         return
-    g, inside = _geometric(lo, nhi)
+    g, inside = _geometric(lo, nhi, min_d2)
     if kind == "oriented" and table.cone is not None:
         cone = np.take(table.cone, nodes, axis=0)
         frame = [[cone[:, 3 * a + k] for k in range(3)] for a in range(3)]
@@ -448,13 +452,14 @@ def _error_chunk(kind, points, pt, table, nodes, any_glossy, out):
         out[nan] = np.inf
 
 
-def error_bound(kind: str, points: ShadingPoints, point_idx, table: NodeTable, node_idx) -> np.ndarray:
+def error_bound(kind: str, points: ShadingPoints, point_idx, table: NodeTable, node_idx,
+                min_d2: float = 0.0) -> np.ndarray:
     """Error bound (R,) float32 of R (point, node) pairs of one light kind:
     ``luminance(upper_bound_mg(...) * node_intensity)`` with the node arrays
     from ``table`` (NodeTable over the node space of node_idx), up to float32
     rounding; inf where upper_bound_mg is infinite (or nan) in a channel.
 
-    point_idx, node_idx (R,) int."""
+    point_idx, node_idx (R,) int. min_d2: as in upper_bound_mg (clamped VPLs)."""
     if kind not in ("omni", "oriented", "directional"):
         raise ValueError(f"error_bound: unknown light kind {kind!r}")
     point_idx = np.asarray(point_idx)
@@ -464,5 +469,5 @@ def error_bound(kind: str, points: ShadingPoints, point_idx, table: NodeTable, n
     any_glossy = bool(points.glossy.any())
     for a in range(0, n_pairs, CHUNK):
         b = min(a + CHUNK, n_pairs)
-        _error_chunk(kind, points, point_idx[a:b], table, node_idx[a:b], any_glossy, out[a:b])
+        _error_chunk(kind, points, point_idx[a:b], table, node_idx[a:b], any_glossy, out[a:b], min_d2)
     return out

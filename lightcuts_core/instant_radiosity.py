@@ -153,6 +153,21 @@ def vpl_scene(scene, vpls: VPLs):
         oriented_intensity=np.ascontiguousarray(vpls.intensity, np.float32))
 
 
+def with_vpls(scene, vpls: VPLs, clamp: float):
+    """A shallow copy of ``scene`` lit by its own lights and the VPLs: the
+    VPLs are appended to the oriented group (Scene.n_vpl of them, last) and
+    their G is clamped at the distance ``clamp`` (Scene.vpl_clamp)."""
+    if scene.n_vpl:
+        raise ValueError("with_vpls: the scene already holds VPLs")
+    cat = lambda a, b: np.ascontiguousarray(np.concatenate([a, b]), np.float32)
+    return dataclasses.replace(
+        scene,
+        oriented_position=cat(scene.oriented_position, vpls.position),
+        oriented_normal=cat(scene.oriented_normal, vpls.normal),
+        oriented_intensity=cat(scene.oriented_intensity, vpls.intensity),
+        n_vpl=len(vpls), vpl_clamp=float(clamp)).validate()
+
+
 # --------------------------------------------------------------------------
 # light power
 # --------------------------------------------------------------------------

@@ -31,6 +31,7 @@ from .shadow import shadow_offset, shadowed_mg
 from .timing import PhaseTimer
 
 KINDS = ("omni", "oriented", "directional")
+GROUPS = ("direct", "indirect")
 LUM = np.array([0.2126, 0.7152, 0.0722], np.float32)
 
 
@@ -61,22 +62,31 @@ class LightForest:
     # (K,) float32 max over channels of I_node / I_parent (0 at roots): a
     # child's error bound is at most its parent's times this ratio.
     parent_ratio: np.ndarray | None = None
+    # (K,) int8 GROUPS index: 0 direct light, 1 indirect (the VPL tree, an
+    # oriented tree over the scene's last n_vpl oriented lights).
+    group: np.ndarray | None = None
+    # d_min^2 of the VPLs' clamped G (0: none): bounds the VPL nodes' G.
+    vpl_min_d2: float = 0.0
 
     @classmethod
     def build(cls, scene, seed: int = 0) -> "LightForest":
         t0 = time.perf_counter()
         diag = max(scene.diagonal(), 1e-6)
-        sources = {
-            "omni": (scene.omni_position, scene.omni_intensity, None),
-            "oriented": (scene.oriented_position, scene.oriented_intensity, scene.oriented_normal),
-            "directional": (scene.directional_direction, scene.directional_irradiance, None),
-        }
+        v0 = scene.vpl_start  # oriented lights [v0, N) are VPLs: their own tree
+        sources = [  # (kind index, group, light index offset, position, intensity, normal)
+            (0, 0, 0, scene.omni_position, scene.omni_intensity, None),
+            (1, 0, 0, scene.oriented_position[:v0], scene.oriented_intensity[:v0],
+             scene.oriented_normal[:v0]),
+            (2, 0, 0, scene.directional_direction, scene.directional_irradiance, None),
+            (1, 1, v0, scene.oriented_position[v0:], scene.oriented_intensity[v0:],
+             scene.oriented_normal[v0:]),
+        ]
         parts, offset, roots, omni_tree = [], 0, [], None
-        for k, kind in enumerate(KINDS):
-            position, intensity, normal = sources[kind]
+        for k, group, light_offset, position, intensity, normal in sources:
+            kind = KINDS[k]
             if position.shape[0] == 0:
                 continue
-            tree = build_light_tree(kind, position, intensity, normal=normal, seed=seed + k,
+            tree = build_light_tree(kind, position, intensity, normal=normal, seed=seed + k + 3 * group,
                                     scene_diagonal=diag)
             if kind == "omni":
                 omni_tree = tree
@@ -90,8 +100,8 @@ class LightForest:
             parts.append(dict(
                 bbox_min=tree.node_bbox_min, bbox_max=tree.node_bbox_max,
                 cone_axis=tree.node_cone_axis, cone_cos=tree.node_cone_cos,
-                intensity=tree.node_intensity, rep=tree.node_rep,
-                kind=np.full(n_nodes, k, np.int8),
+                intensity=tree.node_intensity, rep=tree.node_rep + light_offset,
+                kind=np.full(n_nodes, k, np.int8), group=np.full(n_nodes, group, np.int8),
                 shared=np.where(shared >= 0, shared + offset, -1),
                 other=np.where(other >= 0, other + offset, -1),
                 leaf=~internal))
@@ -105,8 +115,14 @@ class LightForest:
         for key in ("rep", "shared", "other"):
             cat[key] = cat[key].astype(np.int32)
         cat["parent_ratio"] = _parent_ratio(cat["intensity"], cat["shared"], cat["other"])
+        vpl_min_d2 = float(scene.vpl_clamp) ** 2 if scene.n_vpl else 0.0
         return cls(roots=np.asarray(roots, np.int32), n_lights=scene.n_lights,
-                   build_seconds=time.perf_counter() - t0, omni_tree=omni_tree, **cat)
+                   build_seconds=time.perf_counter() - t0, omni_tree=omni_tree,
+                   vpl_min_d2=vpl_min_d2, **cat)
+
+    @property
+    def has_indirect(self) -> bool:
+        return self.group is not None and bool((self.group == 1).any())
 
 
 def _parent_ratio(intensity, shared, other):
@@ -130,13 +146,16 @@ def _parent_ratio(intensity, shared, other):
 class CutResult:
     """Per shading point of a batch (P,): radiance (P,3) float64, cut_size,
     shadow_rays (int32), error_bound (sum of the cut's error bounds, float64,
-    luminance), and phase timings in seconds."""
+    luminance), and phase timings in seconds. indirect (P,3) float64: the
+    part of radiance from the VPL tree (GROUPS "indirect"), None when the
+    lights hold no VPLs."""
 
     radiance: np.ndarray
     cut_size: np.ndarray
     shadow_rays: np.ndarray
     error_bound: np.ndarray
     timings: dict
+    indirect: np.ndarray | None = None
 
 
 class _ParkedCuts:
@@ -216,30 +235,40 @@ def _gather_kind(forest, scene, points, pt, nodes, tracer, offset_scale, timer, 
     return mgv if mgv is not None else np.zeros((pt.size, 3), np.float32)
 
 
+def _bound_codes(forest):
+    """(code, kind, min_d2) of the node codes that need bounds (_error_bounds)."""
+    return [(k, kind, 0.0) for k, kind in enumerate(KINDS)] + [
+        (len(KINDS) + 1, "oriented", forest.vpl_min_d2)]
+
+
 def _error_bounds(forest, points, pt, nodes, timer):
     """Luminance error bound (E,) float32 of each (point, node); 0 at leaves."""
     with timer("cut_selection"):
         cache = getattr(forest, "_bounds_cache", None)
         if cache is None or cache[0] is not forest.bbox_min:
             # node arrays packed for bounds.error_bound (built once per forest);
-            # code: the kind index, len(KINDS) at leaves
+            # code: the kind index, len(KINDS) at leaves, len(KINDS) + 1 for
+            # the VPL tree's internal nodes (oriented, G clamped)
             table = _bounds.NodeTable(forest.bbox_min, forest.bbox_max, forest.intensity,
                                       forest.cone_axis, forest.cone_cos)
             code = np.where(forest.leaf, len(KINDS), forest.kind).astype(np.intp)
+            if forest.group is not None:
+                code[(forest.group == 1) & ~forest.leaf] = len(KINDS) + 1
             cache = forest._bounds_cache = (forest.bbox_min, table, code)
         _, table, code = cache
         codes = np.take(code, nodes)
-        counts = np.bincount(codes, minlength=len(KINDS) + 1)
+        counts = np.bincount(codes, minlength=len(KINDS) + 2)
         err = None
-        for k, kind in enumerate(KINDS):
+        for k, kind, min_d2 in _bound_codes(forest):
             if counts[k] == 0:
                 continue
             if counts[k] == nodes.size:
-                return _bounds.error_bound(kind, points, pt, table, nodes)
+                return _bounds.error_bound(kind, points, pt, table, nodes, min_d2)
             if err is None:
                 err = np.zeros(pt.size, np.float32)
             sel = np.flatnonzero(codes == k)
-            err[sel] = _bounds.error_bound(kind, points, np.take(pt, sel), table, np.take(nodes, sel))
+            err[sel] = _bounds.error_bound(kind, points, np.take(pt, sel), table, np.take(nodes, sel),
+                                           min_d2)
         return err if err is not None else np.zeros(pt.size, np.float32)
 
 
@@ -277,6 +306,9 @@ class FullVisibility:
         from .lowerbounds import lower_bound_mg
         out = np.zeros(pt.size, np.float32)
         kinds = np.take(forest.kind, nodes)
+        if forest.has_indirect:
+            # VPL nodes keep 0: the clamped G has no lower bound here
+            kinds = np.where(np.take(forest.group, nodes) == 1, -1, kinds)
         for k, kind in enumerate(KINDS[:2]):  # omni, oriented
             sel = np.flatnonzero(kinds == k)
             if sel.size == 0:
@@ -448,10 +480,21 @@ def refine_cuts(points, forest: LightForest, scene, tracer, error: float = 0.02,
         radiance = np.stack([np.bincount(pt, weights=contrib[:, c], minlength=n_points)
                              for c in range(3)], axis=1)
         err_sum = np.bincount(pt, weights=err, minlength=n_points)
+        indirect = group_radiance(forest, pt, node, contrib, n_points)
     if full_visibility is not None:
         timings["shafts_tested"] = float(full_visibility.shafts_tested)
         timings["shafts_empty"] = float(full_visibility.shafts_empty)
-    return CutResult(radiance, parked.live.copy(), stats_rays, err_sum, timings)
+    return CutResult(radiance, parked.live.copy(), stats_rays, err_sum, timings, indirect)
+
+
+def group_radiance(forest, pt, node, contrib, n_points, group: int = 1):
+    """(P,3) float64 sum of contrib (E,3) over the cut entries whose node is
+    in ``group`` (1: indirect); None when the forest has no such node."""
+    if not forest.has_indirect:
+        return None
+    sel = np.flatnonzero(np.take(forest.group, node) == group)
+    p, c = np.take(pt, sel), np.take(contrib, sel, axis=0)
+    return np.stack([np.bincount(p, weights=c[:, k], minlength=n_points) for k in range(3)], axis=1)
 
 
 def _limit_to_budget(want, f_pt, f_err, budget, n_points):

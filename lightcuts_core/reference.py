@@ -25,8 +25,9 @@ def _group(scene, kind):
 
 
 def reference_shade(points, scene, tracer, offset_scale: float | None = None) -> CutResult:
-    """Exact direct light at P shading points. cut_size is the number of
-    lights, error_bound 0."""
+    """Exact light at P shading points: every light, VPLs included (their
+    clamped G, shading.eval_mg). cut_size is the number of lights,
+    error_bound 0; indirect (P,3) the VPLs' part when the scene has any."""
     timings: dict = {}
     timer = PhaseTimer(timings)
     if offset_scale is None:
@@ -34,6 +35,7 @@ def reference_shade(points, scene, tracer, offset_scale: float | None = None) ->
     n_points = points.position.shape[0]
     radiance = np.zeros((n_points, 3), np.float64)
     rays = np.zeros(n_points, np.int64)
+    indirect = np.zeros((n_points, 3), np.float64) if scene.n_vpl else None
     for kind in KINDS:
         intensity = _group(scene, kind)
         n_lights = intensity.shape[0]
@@ -53,6 +55,10 @@ def reference_shade(points, scene, tracer, offset_scale: float | None = None) ->
                     contrib = mgv * intensity[light]
                     for c in range(3):
                         radiance[:, c] += np.bincount(pt, weights=contrib[:, c], minlength=n_points)
+                    if indirect is not None and kind == "oriented" and l1 > scene.vpl_start:
+                        v = np.flatnonzero(light >= scene.vpl_start)
+                        for c in range(3):
+                            indirect[:, c] += np.bincount(pt[v], weights=contrib[v, c], minlength=n_points)
                     rays += np.bincount(traced, minlength=n_points)
     return CutResult(radiance, np.full(n_points, scene.n_lights, np.int32), rays.astype(np.int32),
-                     np.zeros(n_points), timings)
+                     np.zeros(n_points), timings, indirect)

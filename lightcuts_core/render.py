@@ -21,8 +21,12 @@ from .shading import ShadingPoints
 from .shadow import shadow_offset
 from .timing import PhaseTimer, merge_timings
 
-PHASES = ("bvh_build", "tree_build", "preprocess", "camera_rays", "cut_selection", "shaft_culling",
-          "shadow_rays", "shading")
+PHASES = ("bvh_build", "tree_build", "vpl_generation", "preprocess", "camera_rays", "cut_selection",
+          "shaft_culling", "shadow_rays", "shading")
+
+# Shading points at which the energy removed by the VPL clamp is measured
+# (every VPL, every shadow ray; instant_radiosity.clamped_energy_fraction).
+CLAMP_PROBE_POINTS = 64
 
 
 @dataclasses.dataclass
@@ -55,6 +59,15 @@ class RenderSettings:
     # is fully visible: its error is (upper - lower) bound and its
     # descendants need no shadow rays. Per-pixel cuts only.
     lower_bounds: bool = False
+    # Indirect light by instant radiosity (Keller 1997; Walter 2005, sec. 6):
+    # VPLs traced from every light join the lights as their own oriented
+    # tree. vpl_count 0 = auto: 8 x the direct lights (the seed's ratio),
+    # at least MIN_AUTO_VPLS. vpl_clamp: distance d_min of the clamped
+    # G = cos / max(d^2, d_min^2); 0 = auto (2% of the scene diagonal).
+    indirect: bool = False
+    vpl_count: int = 0
+    indirect_bounces: int = 4
+    vpl_clamp: float = 0.0
 
     def validate(self) -> "RenderSettings":
         if not (self.error >= 0 and math.isfinite(self.error)):
@@ -70,6 +83,12 @@ class RenderSettings:
         if self.lower_bounds and self.block_cuts:
             raise ValueError("lower_bounds (shaft culling) works with per-pixel cuts: "
                              "turn block_cuts off to use it")
+        if self.vpl_count < 0:
+            raise ValueError(f"vpl_count must be >= 0 (0 = auto), got {self.vpl_count}")
+        if self.indirect_bounces < 1:
+            raise ValueError(f"indirect_bounces must be >= 1, got {self.indirect_bounces}")
+        if not (self.vpl_clamp >= 0 and math.isfinite(self.vpl_clamp)):
+            raise ValueError(f"vpl_clamp must be a finite distance >= 0 (0 = auto), got {self.vpl_clamp}")
         if self.block_split_cut < 1:
             raise ValueError(f"block_split_cut must be >= 1, got {self.block_split_cut}")
         filter_weights(np.zeros((1, 2)), self.filter, self.filter_width)  # checks the name
@@ -100,10 +119,22 @@ class RenderResult:
     stats: dict
     cancelled: bool = False
     block_size: np.ndarray | None = None
+    # (H,W,3) the VPLs' part of radiance (settings.indirect), else None
+    indirect: np.ndarray | None = None
+
+    @property
+    def direct(self) -> np.ndarray:
+        """(H,W,3) radiance without the indirect light (the background
+        included, as in radiance)."""
+        return self.radiance if self.indirect is None else self.radiance - self.indirect
 
     def summary(self) -> str:
         s = self.stats
-        return (f"{s['width']}x{s['height']} | {s['lights']} lights | cut mean {s['cut_mean']:.1f} "
+        vpl = ""
+        if s.get("vpls"):
+            vpl = (f" ({s['vpls']} VPLs, clamp {s['vpl_clamp']:.3g} m removes "
+                   f"{100 * s['vpl_clamped_energy']:.1f}% of the indirect light)")
+        return (f"{s['width']}x{s['height']} | {s['lights']} lights{vpl} | cut mean {s['cut_mean']:.1f} "
                 f"max {s['cut_max']} | {s['shadow_rays_per_pixel']:.1f} shadow rays/px | "
                 f"{s['time_total']:.2f} s" + (" | CANCELLED" if self.cancelled else ""))
 
@@ -136,6 +167,23 @@ def shading_points(scene: Scene, tri_normal_geo: np.ndarray, origin, direction, 
     return hit, points
 
 
+MIN_AUTO_VPLS = 4096
+
+
+@dataclasses.dataclass
+class LightSetup:
+    """What the renders of one set of lights share: the scene (with its VPLs
+    when indirect light is on), its light forest, and the extensions'
+    preprocesses built for that forest."""
+
+    scene: Scene
+    forest: LightForest
+    vpls: object = None               # instant_radiosity.VPLs or None
+    visibility: object = None         # visgrid.VisibilityGrid
+    full_visibility: object = None    # lightcuts.FullVisibility
+    clamped_energy: float | None = None  # measured at the first render
+
+
 class Renderer:
     """Holds what a scene's renders share: the BVH and the light trees.
     Reuse it for several renders of one scene (e.g. Lightcuts and the exact
@@ -153,27 +201,65 @@ class Renderer:
             self.forest = LightForest.build(scene, seed=seed)
         self.offset_scale = shadow_offset(scene)
         self.seed = seed
-        self.visibility = None
-        self.full_visibility = None
+        self._setups = {None: LightSetup(self.scene, self.forest)}
 
-    def lower_bounds(self):
-        """The FullVisibility helper (a triangle BVH for shaft culling), built once."""
-        if self.full_visibility is None:
+    @property
+    def visibility(self):
+        return self._setups[None].visibility
+
+    def light_setup(self, settings: "RenderSettings") -> LightSetup:
+        """The direct lights, or (settings.indirect) the lights plus VPLs
+        traced once per (count, bounces, clamp, seed) and kept."""
+        if not settings.indirect:
+            return self._setups[None]
+        n_vpl = settings.vpl_count or max(8 * self.scene.n_lights, MIN_AUTO_VPLS)
+        key = (n_vpl, settings.indirect_bounces, settings.vpl_clamp, settings.seed)
+        if key not in self._setups:
+            from .instant_radiosity import clamp_distance, generate_vpls, with_vpls
+            timer = PhaseTimer(self.timings)
+            with timer("vpl_generation"):
+                vpls = generate_vpls(self.scene, self.tracer, n_vpl, bounces=settings.indirect_bounces,
+                                     seed=settings.seed)
+                clamp = settings.vpl_clamp or clamp_distance(vpls, self.scene)
+            with timer("tree_build"):
+                scene = with_vpls(self.scene, vpls, clamp) if len(vpls) else self.scene
+                forest = LightForest.build(scene, seed=self.seed) if len(vpls) else self.forest
+            self._setups[key] = LightSetup(scene, forest, vpls)
+        return self._setups[key]
+
+    def lower_bounds(self, setup: LightSetup | None = None):
+        """The FullVisibility helper (a triangle BVH for shaft culling), built
+        once (the BVH shared by every light setup)."""
+        setup = setup or self._setups[None]
+        if setup.full_visibility is None:
             from .lightcuts import FullVisibility
             timer = PhaseTimer(self.timings)
+            bvh = next((s.full_visibility.bvh for s in self._setups.values() if s.full_visibility), None)
             with timer("preprocess"):
-                self.full_visibility = FullVisibility(self.scene, self.forest, self.offset_scale)
-        return self.full_visibility
+                setup.full_visibility = FullVisibility(setup.scene, setup.forest, self.offset_scale, bvh=bvh)
+        return setup.full_visibility
 
-    def visibility_grid(self, cache_dir: str | None = None):
-        """The scene's VisibilityGrid, loaded from the cache or built once."""
-        if self.visibility is None:
+    def visibility_grid(self, cache_dir: str | None = None, setup: LightSetup | None = None):
+        """The light setup's VisibilityGrid, loaded from the cache or built once."""
+        setup = setup or self._setups[None]
+        if setup.visibility is None:
             from .visgrid import VisibilityGrid
             timer = PhaseTimer(self.timings)
             with timer("preprocess"):
-                self.visibility = VisibilityGrid.load_or_build(self.scene, self.forest, self.tracer,
-                                                               cache_dir=cache_dir)
-        return self.visibility
+                setup.visibility = VisibilityGrid.load_or_build(setup.scene, setup.forest, self.tracer,
+                                                                cache_dir=cache_dir)
+        return setup.visibility
+
+    def _clamped_energy(self, setup: LightSetup, points) -> float:
+        """Fraction of the VPLs' light that the clamp removes, measured at
+        CLAMP_PROBE_POINTS shading points of this view (every VPL, every
+        shadow ray, diffuse part)."""
+        from .instant_radiosity import clamped_energy_fraction
+        n = points.position.shape[0]
+        probe = np.random.default_rng(self.seed).choice(n, min(n, CLAMP_PROBE_POINTS), replace=False)
+        return clamped_energy_fraction(points.position[probe], points.geo_normal[probe],
+                                       points.diffuse[probe], setup.vpls, self.tracer,
+                                       setup.scene.vpl_clamp, offset=self.offset_scale)
 
     def close(self):
         self.tracer.close()
@@ -186,15 +272,17 @@ class Renderer:
         render only those pixels (the others stay 0), e.g. for a reference on a
         fixed pixel subset."""
         settings = (settings or RenderSettings()).validate()
-        scene = self.scene
+        t_start = time.perf_counter()
+        setup = self.light_setup(settings)
+        scene, forest = setup.scene, setup.forest
         visibility = None
         if settings.visibility_grid and not settings.reference:
-            visibility = self.visibility_grid(settings.visibility_cache_dir)
+            visibility = self.visibility_grid(settings.visibility_cache_dir, setup)
         full_visibility = None
         if settings.lower_bounds and not settings.reference:
-            full_visibility = self.lower_bounds()
+            full_visibility = self.lower_bounds(setup)
             tested0, empty0 = full_visibility.shafts_tested, full_visibility.shafts_empty
-        t_start = time.perf_counter()
+        t_start = time.perf_counter()  # (the set-ups above are timed in self.timings)
         timings = {k: v for k, v in self.timings.items()}
         timer = PhaseTimer(timings)
         w, h, spp = scene.width, scene.height, settings.spp
@@ -219,6 +307,9 @@ class Renderer:
             hits.t[hits.t > scene.clip_end] = np.inf
             hits.tri[~np.isfinite(hits.t)] = -1
             hit, points = shading_points(scene, self.tri_normal_geo, origin, direction, hits)
+        if setup.vpls is not None and len(setup.vpls) and setup.clamped_energy is None and hit.size:
+            with timer("vpl_generation"):
+                setup.clamped_energy = self._clamped_energy(setup, points)
 
         n_samples = xs.size * spp
         pixel_of_sample = np.repeat(np.arange(xs.size), spp)
@@ -230,6 +321,7 @@ class Renderer:
         s_cut = np.zeros(n_samples)
         s_rays = np.zeros(n_samples)
         s_err = np.zeros(n_samples)
+        s_indirect = np.zeros((n_samples, 3)) if scene.n_vpl else None
 
         radiance = np.zeros((h, w, 3), np.float32)
         alpha = np.zeros((h, w), np.float32)
@@ -238,7 +330,9 @@ class Renderer:
         error_bound = np.zeros((h, w), np.float32)
         block_size = np.zeros((h, w), np.float32)
         s_block = np.zeros(n_samples)
-        result = RenderResult(radiance, alpha, cut_size, shadow_rays, error_bound, {}, block_size=block_size)
+        indirect = np.zeros((h, w, 3), np.float32) if scene.n_vpl else None
+        result = RenderResult(radiance, alpha, cut_size, shadow_rays, error_bound, {}, block_size=block_size,
+                              indirect=indirect)
         sample_xy = np.stack([np.repeat(xs, spp)[hit], np.repeat(ys, spp)[hit]], axis=1)
 
         # Tiles: runs of equal tile id; the shading points of a tile are the
@@ -255,11 +349,11 @@ class Renderer:
             if settings.reference:
                 return i, reference_shade(sub, scene, self.tracer, self.offset_scale)
             if settings.block_cuts:
-                return i, refine_block_cuts(sub, sample_xy[idx], self.forest, scene, self.tracer,
+                return i, refine_block_cuts(sub, sample_xy[idx], forest, scene, self.tracer,
                                             settings.error, settings.max_cut, self.offset_scale,
                                             block_size=settings.block_size,
                                             split_cut=settings.block_split_cut, visibility=visibility)
-            return i, refine_cuts(sub, self.forest, scene, self.tracer, settings.error,
+            return i, refine_cuts(sub, forest, scene, self.tracer, settings.error,
                                   settings.max_cut, self.offset_scale, visibility=visibility,
                                   full_visibility=full_visibility)
 
@@ -269,6 +363,8 @@ class Renderer:
             s_radiance[sample] = res.radiance
             s_cut[sample] = res.cut_size
             s_rays[sample] = res.shadow_rays
+            if s_indirect is not None and res.indirect is not None:
+                s_indirect[sample] = res.indirect
             lum = res.radiance @ LUM.astype(np.float64)
             with np.errstate(divide="ignore", invalid="ignore"):
                 s_err[sample] = np.where(res.error_bound > 0, res.error_bound / lum, 0.0)
@@ -288,6 +384,8 @@ class Renderer:
                 return (v * ww).sum(1) / norm.reshape(norm.shape + (1,) * (v.ndim - 2))
             yy, xx = ys[pix], xs[pix]
             radiance[yy, xx] = resolve(s_radiance)
+            if indirect is not None:
+                indirect[yy, xx] = resolve(s_indirect)
             alpha[yy, xx] = resolve(s_alpha)
             cut_size[yy, xx] = s_cut[s0:s1].reshape(-1, spp).mean(1)
             shadow_rays[yy, xx] = s_rays[s0:s1].reshape(-1, spp).mean(1)
@@ -295,6 +393,9 @@ class Renderer:
             block_size[yy, xx] = s_block[s0:s1].reshape(-1, spp).max(1)
             return Tile(int(xx.min()), int(yy.min()), int(xx.max()) + 1, int(yy.max()) + 1, result)
 
+        # Known before the first tile (the add-on's status line shows them).
+        result.stats = {"vpls": int(scene.n_vpl), "vpl_clamp": float(scene.vpl_clamp),
+                        "vpl_clamped_energy": float(setup.clamped_energy or 0.0)}
         cancelled = False
         n_tiles = len(tiles)
         done = 0
@@ -340,6 +441,10 @@ class Renderer:
             "visibility_from_cache": bool(visibility is not None and visibility.from_cache),
             "block_size_mean": float(s_block[hit_mask].mean()) if hit_mask.any() else 0.0,
             "tiles_done": done, "tiles": n_tiles,
+            "indirect": scene.n_vpl > 0, "vpls": int(scene.n_vpl),
+            "lights_direct": int(scene.n_lights - scene.n_vpl),
+            "vpl_clamp": float(scene.vpl_clamp), "vpl_clamped_energy": float(setup.clamped_energy or 0.0),
+            "indirect_bounces": int(settings.indirect_bounces) if scene.n_vpl else 0,
         }
         for phase in PHASES:
             result.stats[f"time_{phase}"] = float(timings.get(phase, 0.0))

@@ -54,6 +54,8 @@ _SCALAR_FIELDS = {
     "width": int,
     "height": int,
 }
+# Scalars added within version 1: files written before them load with these.
+_OPTIONAL_SCALARS = {"n_vpl": 0, "vpl_clamp": 0.0}
 
 
 def _empty(*shape):
@@ -92,6 +94,11 @@ class Scene:
     directional_irradiance: np.ndarray = dataclasses.field(default_factory=lambda: _empty(0, 3))
     world_color: np.ndarray = dataclasses.field(default_factory=lambda: _empty(3))
     mat_names: tuple = ()
+    # Indirect light (instant radiosity): the last n_vpl oriented lights are
+    # virtual point lights; their G = cos / max(d^2, vpl_clamp^2)
+    # (instant_radiosity.py, shading.eval_mg).
+    n_vpl: int = 0
+    vpl_clamp: float = 0.0
 
     # -- convenience -------------------------------------------------------
     @property
@@ -105,6 +112,11 @@ class Scene:
     @property
     def n_directional(self) -> int:
         return int(self.directional_direction.shape[0])
+
+    @property
+    def vpl_start(self) -> int:
+        """Index of the first VPL among the oriented lights."""
+        return self.n_oriented - int(self.n_vpl)
 
     @property
     def n_lights(self) -> int:
@@ -164,6 +176,19 @@ class Scene:
             if kind is float and not math.isfinite(value):
                 raise SceneError(f"{name}: non-finite value {value}")
             setattr(self, name, value)
+
+        for name, default in _OPTIONAL_SCALARS.items():
+            value = getattr(self, name)
+            value = value.item() if isinstance(value, np.ndarray) else value
+            try:
+                value = type(default)(value)
+            except (TypeError, ValueError):
+                raise SceneError(f"{name}: expected {type(default).__name__}, got {value!r}") from None
+            setattr(self, name, value)
+        if not 0 <= self.n_vpl <= self.n_oriented:
+            raise SceneError(f"n_vpl: must lie in [0, {self.n_oriented}] (the oriented lights), got {self.n_vpl}")
+        if not (math.isfinite(self.vpl_clamp) and self.vpl_clamp >= 0):
+            raise SceneError(f"vpl_clamp: must be a finite distance >= 0, got {self.vpl_clamp}")
 
         if self.n_triangles == 0:
             raise SceneError("tri_vertices: the scene has no triangles")
@@ -233,7 +258,7 @@ def save_scene(path: str | os.PathLike, scene: Scene) -> None:
     """Write a validated scene as a versioned, compressed .npz."""
     scene.validate()
     data = {name: getattr(scene, name) for name in _ARRAY_FIELDS}
-    for name in _SCALAR_FIELDS:
+    for name in list(_SCALAR_FIELDS) + list(_OPTIONAL_SCALARS):
         data[name] = np.asarray(getattr(scene, name))
     data["mat_names"] = np.asarray(list(scene.mat_names) or [""] * 0, dtype=str)
     data["format"] = np.asarray(SCENE_FORMAT)
@@ -263,6 +288,8 @@ def load_scene(path: str | os.PathLike) -> Scene:
             if name not in npz.files:
                 raise SceneError(f"{name}: missing from {path}")
             kwargs[name] = npz[name]
+        for name, default in _OPTIONAL_SCALARS.items():
+            kwargs[name] = npz[name].item() if name in npz.files else default
         kwargs["mat_names"] = tuple(str(s) for s in npz["mat_names"]) if "mat_names" in npz.files else ()
     for name in _SCALAR_FIELDS:
         kwargs[name] = kwargs[name].item()

@@ -217,6 +217,17 @@ def _light_array(lights, name: str) -> np.ndarray:
     return getattr(lights, name)
 
 
+def vpl_clamp(lights):
+    """(first VPL index among the oriented lights, 1 / d_min^2) when the
+    lights hold clamped VPLs (Scene.n_vpl > 0, Scene.vpl_clamp > 0), else None."""
+    get = lights.get if isinstance(lights, dict) else lambda k, d: getattr(lights, k, d)
+    n_vpl, d_min = int(get("n_vpl", 0)), float(get("vpl_clamp", 0.0))
+    if n_vpl <= 0 or d_min <= 0:
+        return None
+    start = _light_array(lights, "oriented_position").shape[0] - n_vpl
+    return start, np.float32(1.0 / (d_min * d_min))
+
+
 def material_term(points: ShadingPoints, point_idx, wi: np.ndarray) -> np.ndarray:
     """M = f(wi, wo) * max(0, dot(n, wi)) for R pairs -> (R,3) float32.
 
@@ -325,6 +336,15 @@ def eval_mg(kind: str, points: ShadingPoints, point_idx, lights, light_idx):
         cos_l = _dot(n_l, wi)
         np.negative(cos_l, out=cos_l)
         np.maximum(cos_l, 0, out=cos_l)
+        clamp = vpl_clamp(lights)
+        if clamp is not None:
+            # VPLs (Walter et al. 2005, sec. 6): G = cos / max(d^2, d_min^2),
+            # i.e. 1/d^2 clamped to 1/d_min^2 (the removed energy is measured
+            # by instant_radiosity.clamped_energy_fraction).
+            start, inv_dmin2 = clamp
+            v = np.flatnonzero(light_idx >= start)
+            if v.size:
+                g[v] = np.minimum(np.take(g, v), inv_dmin2)
         g *= cos_l
     mg = material_term(points, point_idx, wi)
     return scale_rows(mg, g), wi, dist

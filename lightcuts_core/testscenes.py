@@ -17,6 +17,7 @@ Scenes:
 - ``partition_room``          two partitions with doorways, lights mostly
   behind them (deep shadows)
 - ``tiny_scene``              6 triangles, 3 lights (one of each kind)
+- ``cornell_box``             closed Cornell-like room (indirect light)
 """
 
 from __future__ import annotations
@@ -421,4 +422,49 @@ def tiny_scene(width=64, height=48) -> Scene:
         directional_direction=d[None].astype(np.float32),
         directional_irradiance=np.float32([[0.8, 0.8, 0.8]]),
     )
+    return scene.validate()
+
+
+# Cornell-like closed room (indirect light tests): albedos of Cornell's
+# measured box (red, green, white), x in [0, 2], y in [0, 2], z in [0, 2].
+CORNELL_MATERIALS = {
+    "white": (0.725, 0.71, 0.68),
+    "red": (0.63, 0.065, 0.05),
+    "green": (0.14, 0.45, 0.091),
+}
+CORNELL_LIGHT = dict(center=(1.0, 1.0, 1.99), size=0.5, radiance=(12.0, 12.0, 12.0))
+CORNELL_BOXES = (((0.35, 0.45, -SINK), (0.95, 1.05, 0.6)),     # short box
+                 ((1.05, 0.90, -SINK), (1.65, 1.50, 1.2)))     # tall box
+
+
+def cornell_box(n_lights=256, width=160, height=120, seed=0) -> Scene:
+    """A closed 2 x 2 x 2 m room: red wall x = 0, green wall x = 2, white
+    floor, ceiling, back (y = 2) and front (y = 0, behind the camera) walls,
+    two white boxes (CORNELL_BOXES, sunk SINK into the floor), all Lambert.
+    A 0.5 x 0.5 m square area light facing down just below the ceiling
+    (CORNELL_LIGHT) as ``n_lights`` oriented lights. Camera at (1, 0.1, 1)
+    looking at (1, 2, 1), fov 60 deg. 12 wall + 24 box triangles."""
+    names = tuple(CORNELL_MATERIALS)
+    idx = {n: i for i, n in enumerate(names)}
+    lo, hi = np.zeros(3), np.full(3, 2.0)
+    parts = [(_rects(2, 0.0, [[0, 0]], [[2, 2]]), "white"), (_rects(2, 2.0, [[0, 0]], [[2, 2]]), "white"),
+             (_rects(1, 2.0, [[0, 0]], [[2, 2]]), "white"), (_rects(1, 0.0, [[0, 0]], [[2, 2]]), "white"),
+             (_rects(0, 0.0, [[0, 0]], [[2, 2]]), "red"), (_rects(0, 2.0, [[0, 0]], [[2, 2]]), "green")]
+    shell = _orient(np.concatenate([p[0] for p in parts]), 0.5 * (lo + hi), outward=False)
+    boxes = _boxes([b[0] for b in CORNELL_BOXES], [b[1] for b in CORNELL_BOXES])
+    tris = np.ascontiguousarray(np.concatenate([shell, boxes]), np.float32)
+    mat = np.concatenate([np.full(len(p[0]), idx[p[1]]) for p in parts] + [np.full(len(boxes), idx["white"])])
+    fn = face_normals(tris)
+    c = CORNELL_LIGHT
+    pos, nrm, inten = conversions.area_light_to_oriented(
+        c["center"], (0, 0, -1), (1, 0, 0), c["size"], c["size"], "SQUARE", c["radiance"], int(n_lights), seed)
+    scene = Scene(
+        tri_vertices=tris, tri_normals=np.repeat(fn[:, None, :], 3, axis=1),
+        tri_material=mat.astype(np.int32),
+        mat_diffuse=np.float32([CORNELL_MATERIALS[n] for n in names]),
+        mat_specular=np.zeros((len(names), 3), np.float32), mat_exponent=np.zeros(len(names), np.float32),
+        mat_names=names, camera_to_world=look_at((1.0, 0.1, 1.0), (1.0, 2.0, 1.0)),
+        camera_type="PERSP", camera_fov=math.radians(60.0), width=int(width), height=int(height),
+        clip_start=0.01, clip_end=100.0,
+        oriented_position=pos, oriented_normal=nrm, oriented_intensity=inten)
     return scene.validate()
