@@ -30,7 +30,9 @@ def make_settings(props):
         seed=int(props.seed), block_cuts=bool(props.use_block_cuts),
         block_size=int(props.block_size), block_split_cut=int(props.block_split_cut),
         visibility_grid=bool(props.use_visibility_grid),
-        lower_bounds=bool(props.use_lower_bounds) and not bool(props.use_block_cuts))
+        lower_bounds=bool(props.use_lower_bounds) and not bool(props.use_block_cuts),
+        indirect=bool(props.use_indirect), indirect_bounces=int(props.indirect_bounces),
+        vpl_count=int(props.vpl_budget), vpl_clamp=float(props.vpl_clamp))
 
 
 class LightcutsRenderEngine(bpy.types.RenderEngine):
@@ -109,7 +111,8 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
                 self._write(partial, layer_name, pass_names, width, height,
                             (tile.x0, tile.y0, tile.x1, tile.y1))
             cut = _cut_mean(partial)
-            self.update_stats("", _stats_line(n_lights, cut, time.perf_counter() - t_start))
+            self.update_stats("", _stats_line(n_lights, cut, time.perf_counter() - t_start,
+                                              getattr(partial, "stats", None)))
 
         try:
             settings = make_settings(props)
@@ -133,7 +136,7 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
         LAST_RENDER.update(result=result, stats=stats,
                            cancelled=bool(getattr(result, "cancelled", False)))
         self.update_progress(1.0)
-        self.update_stats("", _stats_line(stats.get("lights", n_lights), cut, elapsed)
+        self.update_stats("", _stats_line(n_lights, cut, elapsed, stats)
                           + (" | cancelled" if LAST_RENDER["cancelled"] else ""))
 
     def _fail(self, message: str):
@@ -198,9 +201,15 @@ def _cut_mean(result):
     return None
 
 
-def _stats_line(n_lights, cut_mean, seconds) -> str:
+def _stats_line(n_lights, cut_mean, seconds, stats=None) -> str:
+    """The status-bar line; with indirect light the VPL count and the share
+    of the indirect light the clamp removed."""
     cut = "-" if cut_mean is None else f"{cut_mean:.0f}"
-    return f"Lightcuts | {n_lights} lights | avg cut {cut} | {seconds:.1f} s"
+    lights = f"{n_lights} lights"
+    if stats and stats.get("vpls"):
+        lights += (f" + {stats['vpls']} VPLs (clamp removes "
+                   f"{100 * stats.get('vpl_clamped_energy', 0.0):.1f}%)")
+    return f"Lightcuts | {lights} | avg cut {cut} | {seconds:.1f} s"
 
 
 def register():

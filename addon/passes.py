@@ -30,8 +30,11 @@ EXTRA_PASSES = (
             "Shadow rays traced for each pixel"),
     PassDef("Error Bound", "use_pass_error_bound", 1, "X", 'VALUE', "error_bound",
             "Sum of the cut's error bounds relative to the pixel's estimate"),
-    PassDef("Direct", "use_pass_direct", 3, "RGB", 'COLOR', "radiance",
-            "Direct light (radiance, RGB)"),
+    PassDef("Direct", "use_pass_direct", 3, "RGB", 'COLOR', "direct",
+            "Direct light (radiance, RGB; the world background included)"),
+    PassDef("Indirect", "use_pass_indirect", 3, "RGB", 'COLOR', "indirect",
+            "Indirect light from the virtual point lights (radiance, RGB; black without "
+            "Indirect Light)"),
     PassDef("Block Size", "use_pass_block_size", 1, "X", 'VALUE', "block_size",
             "Side in pixels of the block whose cut each pixel used (1 = its own cut)"),
 )

@@ -70,6 +70,26 @@ class LightcutsRenderSettings(bpy.types.PropertyGroup):
                     "(upper - lower) bound; their sub-clusters need no shadow rays. Works with "
                     "per-pixel cuts (not with coherent block cuts)",
         default=False)
+    # Indirect light (instant radiosity, Walter et al. 2005, sec. 6).
+    use_indirect: BoolProperty(
+        name="Indirect Light",
+        description="Trace light particles from every light and deposit virtual point lights "
+                    "(VPLs) at their diffuse bounces; the VPLs are cut like any other light",
+        default=False)
+    indirect_bounces: IntProperty(
+        name="Bounces",
+        description="Diffuse bounces of indirect light (Cycles' Light Paths > Diffuse)",
+        default=4, min=1, soft_max=8, max=32)
+    vpl_budget: IntProperty(
+        name="VPL Budget",
+        description="Virtual point lights to deposit (0 = 8 x the direct lights, at least 4,096)",
+        default=0, min=0, soft_max=262144)
+    vpl_clamp: FloatProperty(
+        name="Clamp Distance",
+        description="VPLs closer than this to a surface light it as if at this distance (removes "
+                    "the bright blotches near VPLs at the cost of some energy in corners; the "
+                    "removed share is reported). 0 = 2% of the scene's diagonal",
+        default=0.0, min=0.0, soft_max=1.0, subtype='DISTANCE', unit='LENGTH', precision=3)
     block_split_cut: IntProperty(
         name="Split at Cut",
         description="A block still refining with this many nodes in its cut splits in 4",

@@ -55,6 +55,28 @@ class LIGHTCUTS_RENDER_PT_settings(LightcutsPanel, bpy.types.Panel):
         sub.prop(settings, "use_lower_bounds")
 
 
+class LIGHTCUTS_RENDER_PT_indirect(LightcutsPanel, bpy.types.Panel):
+    bl_idname = "LIGHTCUTS_RENDER_PT_indirect"
+    bl_label = "Indirect Light"
+    bl_context = "render"
+    bl_parent_id = "LIGHTCUTS_RENDER_PT_settings"
+    bl_options = {'DEFAULT_CLOSED'}
+
+    def draw_header(self, context):
+        self.layout.prop(context.scene.lightcuts, "use_indirect", text="")
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        settings = context.scene.lightcuts
+        col = layout.column(align=True)
+        col.active = settings.use_indirect
+        col.prop(settings, "indirect_bounces")
+        col.prop(settings, "vpl_budget")
+        col.prop(settings, "vpl_clamp")
+
+
 class LIGHTCUTS_VIEWLAYER_PT_passes(LightcutsPanel, bpy.types.Panel):
     bl_idname = "LIGHTCUTS_VIEWLAYER_PT_passes"
     bl_label = "Lightcuts Passes"
@@ -70,7 +92,7 @@ class LIGHTCUTS_VIEWLAYER_PT_passes(LightcutsPanel, bpy.types.Panel):
             col.prop(settings, p.prop)
 
 
-classes = (LIGHTCUTS_RENDER_PT_settings, LIGHTCUTS_VIEWLAYER_PT_passes)
+classes = (LIGHTCUTS_RENDER_PT_settings, LIGHTCUTS_RENDER_PT_indirect, LIGHTCUTS_VIEWLAYER_PT_passes)
 
 
 # Built-in panels that apply to this engine. Those drawn for
