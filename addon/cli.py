@@ -58,6 +58,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="shaft-culling lower bounds (seed sec. 3.1; default: the file's, off)")
     p.add_argument("--visibility-grid", choices=("on", "off"),
                    help="cached visibility-grid preprocess (seed sec. 3.1; default: the file's, off)")
+    p.add_argument("--indirect", choices=("on", "off"),
+                   help="indirect light by VPLs (default: the file's, off)")
+    p.add_argument("--vpl-budget", type=int, help="VPLs to deposit (0 = 8 x the direct lights, at least 4096)")
+    p.add_argument("--bounces", type=int, help="diffuse bounces of the indirect light (default: the file's, 4)")
     return p
 
 
@@ -150,6 +154,12 @@ def render_frames(args) -> int:
         props.use_lower_bounds = args.lower_bounds == "on"
     if args.visibility_grid is not None:
         props.use_visibility_grid = args.visibility_grid == "on"
+    if args.indirect is not None:
+        props.use_indirect = args.indirect == "on"
+    if args.vpl_budget is not None:
+        props.vpl_budget = args.vpl_budget
+    if args.bounces is not None:
+        props.indirect_bounces = args.bounces
     if args.resolution_percentage is not None:
         scene.render.resolution_percentage = args.resolution_percentage
     for view_layer in scene.view_layers:  # all passes into the EXR
@@ -186,7 +196,11 @@ def render_frames(args) -> int:
         _save_png(scene, result, png)
         elapsed = time.perf_counter() - t0
         stats = record["stats"]
-        print(f"frame {frame}: {stats.get('lights', 0)} lights | avg cut {stats.get('cut_mean', 0):.1f} "
+        lights = f"{stats.get('lights', 0)} lights"
+        if stats.get("vpls"):
+            lights = (f"{stats.get('lights_direct', 0)} lights + {stats['vpls']} VPLs (clamp "
+                      f"{stats.get('vpl_clamp', 0):.3g} m removes {100 * stats.get('vpl_clamped_energy', 0):.1f}%)")
+        print(f"frame {frame}: {lights} | avg cut {stats.get('cut_mean', 0):.1f} "
               f"| max cut {stats.get('cut_max', 0)} | {elapsed:.2f} s | {exr} | {png}"
               + (" | CANCELLED" if record.get("cancelled") else ""), flush=True)
         if args.phases:

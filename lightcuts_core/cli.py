@@ -33,7 +33,9 @@ def render_command(args) -> int:
     settings = RenderSettings(error=args.error, max_cut=args.max_cut, spp=args.spp,
                               threads=args.threads, seed=args.seed, reference=args.reference,
                               block_cuts=args.block_cuts, block_size=args.block_size,
-                              visibility_grid=args.visibility_grid, lower_bounds=args.lower_bounds)
+                              visibility_grid=args.visibility_grid, lower_bounds=args.lower_bounds,
+                              indirect=args.indirect, vpl_count=args.vpls, indirect_bounces=args.bounces,
+                              vpl_clamp=args.vpl_clamp)
     try:
         settings.validate()
     except ValueError as exc:
@@ -75,6 +77,12 @@ def main(argv=None) -> int:
     r.add_argument("--lower-bounds", action="store_true",
                    help="lower bounds for nodes proven fully visible by shaft culling (seed sec. 3.1; "
                         "per-pixel cuts only)")
+    r.add_argument("--indirect", action="store_true",
+                   help="indirect light: VPLs by instant radiosity, cut like the other lights")
+    r.add_argument("--vpls", type=int, default=0, help="VPL budget (default 0: 8 x the lights, at least 4096)")
+    r.add_argument("--bounces", type=int, default=4, help="diffuse bounces of the indirect light (default 4)")
+    r.add_argument("--vpl-clamp", type=float, default=0.0,
+                   help="VPL clamp distance in metres (default 0: 2%% of the scene diagonal)")
     r.add_argument("--threads", type=int, default=None, help="worker threads (default: all cores)")
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--width", type=int, default=None)

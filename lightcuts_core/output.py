@@ -29,7 +29,8 @@ def _oiio():
 
 
 def write_exr(path: str | os.PathLike, result) -> None:
-    """RGBA + CutSize, ShadowRays, ErrorBound as float32 channels, and the
+    """RGBA + CutSize, ShadowRays, ErrorBound (+ Indirect.RGB with indirect
+    light) as float32 channels, and the
     image statistics as JSON in the 'lightcuts:stats' attribute."""
     oiio = _oiio()
     h, w = result.alpha.shape
@@ -40,6 +41,11 @@ def write_exr(path: str | os.PathLike, result) -> None:
         if plane is not None:
             planes.append(plane)
             names.append(name)
+    indirect = getattr(result, "indirect", None)
+    if indirect is not None:  # the VPLs' part of RGB (settings.indirect)
+        for c, ch in enumerate("RGB"):
+            planes.append(indirect[..., c])
+            names.append(f"Indirect.{ch}")
     pixels = np.ascontiguousarray(np.stack(planes, axis=-1), np.float32)
     spec = oiio.ImageSpec(w, h, len(names), oiio.FLOAT)
     spec.channelnames = tuple(names)

@@ -61,6 +61,16 @@ def test_renders_frames_to_exr_and_png(blend_file, tmp_path):
     png.close()
 
 
+def test_indirect_flags(blend_file, tmp_path):
+    out = tmp_path / "gi"
+    proc = subprocess.run(cli_command() + [str(blend_file), "-o", str(out), "--indirect", "on",
+                                           "--vpl-budget", "300", "--bounces", "1", "--error", "0.05"],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    line = next(l for l in proc.stdout.splitlines() if l.startswith("frame "))
+    assert line.startswith("frame 1: 1 lights + ") and "VPLs (clamp" in line, line
+
+
 def test_frame_parsing():
     from lightcuts_addon.cli import parse_frames
     assert parse_frames("1-3") == [1, 2, 3]

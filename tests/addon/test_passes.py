@@ -98,5 +98,44 @@ def test_render_layers_node_outputs(rendered_exr):
     rl = ng.nodes.new('CompositorNodeRLayers')
     rl.scene = scene
     outputs = {s.name: s for s in rl.outputs if s.enabled}
-    for name in ("Image", "Cut Size", "Shadow Rays", "Error Bound", "Direct", "Block Size"):
+    for name in ("Image", "Cut Size", "Shadow Rays", "Error Bound", "Direct", "Indirect", "Block Size"):
         assert name in outputs, sorted(outputs)
+    # direct light only: the Indirect pass is black
+    assert all(np.all(find(channels, "Indirect", c) == 0) for c in "RGB")
+
+
+def test_indirect_pass_and_status_line(empty_scene, tmp_path):
+    """Indirect Light on: Direct + Indirect = Combined in the multilayer EXR,
+    both equal the core's render of the exported scene, and the status line
+    names the VPLs and the clamped energy."""
+    from lightcuts_addon import engine
+    from lightcuts_core.render import render
+    scene = empty_scene
+    basic_scene(scene)
+    vl = scene.view_layers[0].lightcuts
+    vl.use_pass_direct = vl.use_pass_indirect = True
+    settings = scene.render.image_settings
+    settings.media_type = 'MULTI_LAYER_IMAGE'
+    settings.file_format = 'OPEN_EXR_MULTILAYER'
+    settings.color_depth = '32'
+    scene.render.filepath = str(tmp_path / "gi.exr")
+    props = scene.lightcuts
+    props.use_indirect = True
+    props.vpl_budget = 512
+    props.indirect_bounces = 2
+    props.error = 0.0
+    bpy.ops.render.render(write_still=True)
+    record = engine.LAST_RENDER
+    assert record["error"] is None, record["reports"]
+    stats = record["stats"]
+    assert 400 <= stats["vpls"] <= 640 and stats["indirect_bounces"] == 2
+    line = engine._stats_line(1, stats["cut_mean"], 1.0, stats)  # what update_stats was given
+    assert f"+ {stats['vpls']} VPLs (clamp removes" in line, line
+    channels = read_multilayer_exr(tmp_path / "gi.exr")
+    core = render(record["scene"], engine.make_settings(props))
+    for i, c in enumerate("RGB"):
+        direct, indirect = find(channels, "Direct", c), find(channels, "Indirect", c)
+        np.testing.assert_allclose(direct + indirect, find(channels, "Combined", c), rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(indirect, core.indirect[..., i], rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(direct, core.direct[..., i], rtol=1e-5, atol=1e-6)
+    assert (core.indirect.sum() > 0.02 * core.radiance.sum())
