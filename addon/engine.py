@@ -133,6 +133,9 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
         stats["time_export"] = t_export
         stats["time_render"] = time.perf_counter() - t_render
         stats["time_blender_total"] = elapsed
+        if settings.indirect and not stats.get("vpls"):
+            self._report('WARNING', "Indirect Light: no light particle hit a lit diffuse surface, "
+                                    "so there are no VPLs and the image has direct light only")
         LAST_RENDER.update(result=result, stats=stats,
                            cancelled=bool(getattr(result, "cancelled", False)))
         self.update_progress(1.0)

@@ -83,7 +83,7 @@ class LightcutsRenderSettings(bpy.types.PropertyGroup):
     vpl_budget: IntProperty(
         name="VPL Budget",
         description="Virtual point lights to deposit (0 = 8 x the direct lights, at least 4,096)",
-        default=0, min=0, soft_max=262144)
+        default=0, min=0, soft_max=262144, max=4194304)
     vpl_clamp: FloatProperty(
         name="Clamp Distance",
         description="VPLs closer than this to a surface light it as if at this distance (removes "

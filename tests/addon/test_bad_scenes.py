@@ -113,3 +113,23 @@ def test_nan_camera(empty_scene, capfd):
     empty_scene.camera.location = (float("nan"), 0, 0)
     _, message = render_error(capfd)
     assert "Camera" in message and "NaN" in message
+
+
+def test_indirect_light_without_any_vpl_is_a_warning(empty_scene, capfd):
+    """A spot light aimed at the empty sky: no particle hits a surface, the
+    render has direct light only and the report says why."""
+    import math
+    link(bpy.data.objects.new("Box", box_mesh("Box")), empty_scene)
+    add_camera(empty_scene)
+    spot = bpy.data.lights.new("Up", 'SPOT')
+    spot.energy = 100.0
+    spot.spot_size = math.radians(20)
+    spot.shadow_soft_size = 0.0
+    ob = link(bpy.data.objects.new("Up", spot), empty_scene)
+    ob.location = (0, 0, 3)
+    ob.rotation_euler = (math.pi, 0, 0)  # the spot points along its local -Z: now +Z, away from the box
+    empty_scene.lightcuts.use_indirect = True
+    record, message = render_error(capfd)
+    assert message is None and record["error"] is None
+    assert record["stats"]["vpls"] == 0
+    assert any("no VPLs" in m for level, m in record["reports"] if level == 'WARNING'), record["reports"]
