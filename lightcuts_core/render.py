@@ -184,6 +184,14 @@ class LightSetup:
     clamped_energy: float | None = None  # measured at the first render
 
 
+def _extends(forest: LightForest, base: LightForest) -> bool:
+    """True when ``forest`` starts with exactly the nodes of ``base``."""
+    k = base.rep.shape[0]
+    return (forest.rep.shape[0] >= k and np.array_equal(forest.rep[:k], base.rep[:k])
+            and np.array_equal(forest.shared[:k], base.shared[:k])
+            and np.array_equal(forest.bbox_min[:k], base.bbox_min[:k]))
+
+
 class Renderer:
     """Holds what a scene's renders share: the BVH and the light trees.
     Reuse it for several renders of one scene (e.g. Lightcuts and the exact
@@ -243,6 +251,13 @@ class Renderer:
         """The light setup's VisibilityGrid, loaded from the cache or built once."""
         setup = setup or self._setups[None]
         if setup.visibility is None:
+            direct = self._setups[None]
+            if setup is not direct and _extends(setup.forest, direct.forest):
+                # With VPLs the forest is the direct trees (same node ids)
+                # plus the VPL tree: the direct lights' grid serves it, and
+                # VPL nodes are never marked invisible (visgrid.invisible).
+                setup.visibility = self.visibility_grid(cache_dir, direct)
+                return setup.visibility
             from .visgrid import VisibilityGrid
             timer = PhaseTimer(self.timings)
             with timer("preprocess"):

@@ -473,10 +473,18 @@ class VisibilityGrid:
     def invisible(self, cell, node) -> np.ndarray:
         """(E,) bool for pairs cell (E,) (from cell_of), node (E,) forest ids:
         True if the node or one of its tested ancestors is marked invisible
-        from the cell. O(1) per pair: marks[cell, node_tested[node]]."""
+        from the cell. O(1) per pair: marks[cell, node_tested[node]]. Nodes
+        beyond the grid's forest (the VPL tree that render.Renderer appends
+        after the direct trees the grid was built on) are never invisible."""
         cell = np.asarray(cell, np.int64)
         node = np.asarray(node, np.int64)
-        t = self.node_tested[node]
+        n_known = self.node_tested.shape[0]
+        if node.size and node.max() >= n_known:
+            t = np.full(node.shape, -1, self.node_tested.dtype)
+            known = node < n_known
+            t[known] = self.node_tested[node[known]]
+        else:
+            t = self.node_tested[node]
         ok = (cell >= 0) & (t >= 0)
         out = np.zeros(cell.shape, bool)
         out[ok] = self.marks[cell[ok], t[ok]]

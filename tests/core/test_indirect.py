@@ -15,7 +15,8 @@ from lightcuts_core.render import MIN_AUTO_VPLS, Renderer, RenderSettings
 from lightcuts_core.scene import SceneError, load_scene, save_scene
 from lightcuts_core.shading import LUMINANCE, ShadingPoints, eval_mg
 
-GI = dict(indirect=True, vpl_count=4096)
+# the sampled visibility grid off (it is tested with VPLs below): exact comparisons
+GI = dict(indirect=True, vpl_count=4096, visibility_grid=False)
 
 
 @pytest.fixture(scope="module")
@@ -67,7 +68,7 @@ def test_lightcuts_meets_the_core_targets_against_the_vpl_reference(seed):
 def test_direct_plus_indirect_is_the_radiance_and_direct_matches_a_direct_render(cornell):
     renderer = Renderer(cornell)
     gi = renderer.render(RenderSettings(error=0.0, max_cut=10 ** 7, **GI))
-    direct = renderer.render(RenderSettings(error=0.0, max_cut=10 ** 7))
+    direct = renderer.render(RenderSettings(error=0.0, max_cut=10 ** 7, visibility_grid=False))
     assert direct.indirect is None and direct.stats["vpls"] == 0
     np.testing.assert_allclose(gi.direct + gi.indirect, gi.radiance, rtol=1e-6, atol=1e-7)
     np.testing.assert_allclose(gi.direct, direct.radiance, rtol=1e-4, atol=1e-6 * direct.radiance.max())
@@ -160,14 +161,17 @@ def test_bounds_hold_for_the_clamped_g():
 @pytest.mark.parametrize("mode", [dict(block_cuts=True), dict(visibility_grid=True), dict(lower_bounds=True)])
 def test_extensions_render_indirect_light(mode):
     renderer = Renderer(testscenes.cornell_box(64, 32, 24))
-    gi = dict(indirect=True, vpl_count=512)
+    gi = dict(indirect=True, vpl_count=512, visibility_grid=False)
     ref = renderer.render(RenderSettings(reference=True, **gi))
     if "visibility_grid" in mode:
-        # the grid of the lights + VPLs, coarse to keep the test short
+        # the direct lights' grid, coarse to keep the test short; the render
+        # with VPLs reuses it (the VPL tree comes after the direct trees)
         from lightcuts_core.visgrid import VisibilityGrid
-        setup = renderer.light_setup(RenderSettings(**gi))
-        setup.visibility = VisibilityGrid.build(setup.scene, setup.forest, renderer.tracer, max_cells=8)
-    lc = renderer.render(RenderSettings(error=0.0025, **gi, **mode))
+        direct = renderer.light_setup(RenderSettings())
+        direct.visibility = VisibilityGrid.build(direct.scene, direct.forest, renderer.tracer, max_cells=8)
+        assert renderer.visibility_grid(setup=renderer.light_setup(RenderSettings(**gi))) is direct.visibility
+        assert direct.visibility.invisible_fraction > 0
+    lc = renderer.render(RenderSettings(error=0.0025, **{**gi, **mode}))
     assert lc.indirect is not None
     err, _ = rel_errors(lc.radiance, ref.radiance)
     assert err.mean() <= 0.01, (mode, err.mean())
