@@ -219,27 +219,36 @@ class TriangleBVH:
 class _Shafts:
     """Per-shaft data, cols (F, S) float32 (one row per quantity, gathered
     per pair): 0-2 AABB lo - tol, 3-5 AABB hi + tol, 6-29 planes
-    (n_x, n_y, n_z, d + tol) x 6, 30-32 apex, 33-35 box centre, 36-38 box
-    half extent, 39 tol."""
+    (n_x, n_y, n_z, d + tol) x 6, 30-32 apex centre, 33-35 box centre,
+    36-38 box half extent, 39 tol, 40-42 apex half extent (0 for a point).
 
-    F = 40
+    The apex is a point (apex_max None) or a box [apex, apex_max]: the shaft
+    is then conv(A u B) of two boxes (Haines & Wallace's own box-to-box
+    shaft), whose vertices are among the 16 corners of A and B."""
 
-    def __init__(self, apex, box_min, box_max, eps, scene_abs):
-        a = np.ascontiguousarray(apex, dtype=np.float32).reshape(-1, 3)
+    F = 43
+
+    def __init__(self, apex, box_min, box_max, eps, scene_abs, apex_max=None):
+        alo = np.ascontiguousarray(apex, dtype=np.float32).reshape(-1, 3)
+        ahi = alo if apex_max is None else np.ascontiguousarray(apex_max, dtype=np.float32).reshape(-1, 3)
         lo = np.ascontiguousarray(box_min, dtype=np.float32).reshape(-1, 3)
         hi = np.ascontiguousarray(box_max, dtype=np.float32).reshape(-1, 3)
-        if not (a.shape == lo.shape == hi.shape):
+        if not (alo.shape == ahi.shape == lo.shape == hi.shape):
             raise ValueError("shafts: apex, box_min, box_max must all be (S,3)")
-        s = a.shape[0]
+        if apex_max is not None and np.any(ahi < alo):
+            raise ValueError("shafts: apex_max < apex")
+        s = alo.shape[0]
         rows = np.zeros((s, self.F), np.float32)
-        rows[:, 0:3] = np.minimum(lo, a)
-        rows[:, 3:6] = np.maximum(hi, a)
-        rows[:, 30:33] = a
+        rows[:, 0:3] = np.minimum(lo, alo)
+        rows[:, 3:6] = np.maximum(hi, ahi)
+        rows[:, 30:33] = (alo + ahi) * _F32(0.5)
+        rows[:, 40:43] = (ahi - alo) * _F32(0.5)
         rows[:, 33:36] = (lo + hi) * _F32(0.5)
         rows[:, 36:39] = (hi - lo) * _F32(0.5)
         mag = np.maximum(np.abs(rows[:, 0:6]).max(axis=1), _F32(scene_abs))
+        # the apex box's centre / half extent round like the node box's (~4 u M)
         rows[:, 39] = _F32(eps) + TOL_REL * mag
-        planes = self._planes(a, lo, hi)
+        planes = self._planes(alo, ahi, lo, hi)
         planes[:, :, 3] += rows[:, 39:40]          # d + tol
         rows[:, 0:3] -= rows[:, 39:40]             # AABB widened by tol
         rows[:, 3:6] += rows[:, 39:40]
@@ -250,18 +259,29 @@ class _Shafts:
         self.n = s
 
     @staticmethod
-    def _planes(a, lo, hi):
-        """(S, 6, 4) silhouette planes (n, d), null planes (0, 0) padding."""
-        s = a.shape[0]
-        front = (a < lo, a > hi)                 # face k- / k+ faces the apex
+    def _planes(alo, ahi, lo, hi):
+        """(S, 6, 4) silhouette planes (n, d), null planes (0, 0) padding.
+
+        Edge e (parallel to axis j, on side sk of axis k and sl of axis l)
+        of the apex box A and the same edge of B span a plane parallel to
+        e_j; it bounds the hull where A sticks out of B on one of the two
+        sides and B out of A on the other (Haines & Wallace 1991; for a
+        point apex: exactly one of the edge's faces faces it). The offset d
+        is the maximum over the 16 corners of A and B, so the half-space
+        holds the hull for any (rounded) normal."""
+        s = alo.shape[0]
+        # A sticks out of B on face k- / k+
+        out = (alo < lo, ahi > hi)
         normals = np.zeros((s, 12, 3), np.float32)
         sil = np.zeros((s, 12), bool)
         sides = (lo, hi)
+        asides = (alo, ahi)
         for e, (j, k, l, sk, sl) in enumerate(_EDGES):
-            sil[:, e] = front[sk][:, k] ^ front[sl][:, l]
-            # w = P - a, P on the edge (P_j is irrelevant: n is perpendicular to e_j)
-            wk = sides[sk][:, k] - a[:, k]
-            wl = sides[sl][:, l] - a[:, l]
+            sil[:, e] = out[sk][:, k] ^ out[sl][:, l]
+            # w = P - Q, P on B's edge, Q on A's (P_j - Q_j is irrelevant:
+            # n is perpendicular to e_j)
+            wk = sides[sk][:, k] - asides[sk][:, k]
+            wl = sides[sl][:, l] - asides[sl][:, l]
             # n = e_j x w has components only along e_k, e_l: for the
             # right-handed triple (j, k, l) or (j, l, k) the sign alternates.
             # e_j x (wk e_k + wl e_l) = wk (e_j x e_k) + wl (e_j x e_l)
@@ -281,15 +301,18 @@ class _Shafts:
         # keep the (<= 6) silhouette planes first
         pick = np.argsort(~sil, axis=1, kind="stable")[:, :N_PLANES]
         n6 = np.take_along_axis(normals, pick[:, :, None], axis=1)      # (S,6,3)
-        # d = max over the 9 vertices of the hull of n . p (contains H for any n)
-        d = np.einsum("sek,sk->se", n6, a)
+        # d = max over the 16 corners of A and B of n . p (contains the hull for any n)
+        d = np.full(n6.shape[:2], -np.inf, np.float32)
+        point_apex = alo is ahi
         for c in range(8):
-            corner = np.where([(c >> 0) & 1, (c >> 1) & 1, (c >> 2) & 1], hi, lo)
-            np.maximum(d, np.einsum("sek,sk->se", n6, corner), out=d)
-        out = np.empty((s, N_PLANES, 4), np.float32)
-        out[:, :, 0:3] = n6
-        out[:, :, 3] = d
-        return out
+            sel = [(c >> 0) & 1, (c >> 1) & 1, (c >> 2) & 1]
+            np.maximum(d, np.einsum("sek,sk->se", n6, np.where(sel, hi, lo)), out=d)
+            if not point_apex or c == 0:
+                np.maximum(d, np.einsum("sek,sk->se", n6, np.where(sel, ahi, alo)), out=d)
+        out6 = np.empty((s, N_PLANES, 4), np.float32)
+        out6[:, :, 0:3] = n6
+        out6[:, :, 3] = d
+        return out6
 
 
 def _nodes_survive(sh, si, ni, children):
@@ -349,14 +372,17 @@ def _triangles_separated(cols, si, tv):
         ok &= n0 * tvl[6] + n1 * tvl[7] + n2 * tvl[8] > lim
         sep_l = ok if sep_l is None else (sep_l | ok)
     # the triangle's normal m: H projects to [min(m.a, m.c - |m|.h), max(...)]
+    # (the apex box: m.a -+ |m|.h_a; h_a = 0 for a point apex)
     m0, m1, m2 = tvl[9], tvl[10], tvl[11]
-    g = [np.take(cols[30 + i], sl) for i in range(10)]
+    g = [np.take(cols[30 + i], sl) for i in range(13)]
+    a0, a1, a2 = np.abs(m0), np.abs(m1), np.abs(m2)
     pa = m0 * g[0] + m1 * g[1] + m2 * g[2]
+    pah = a0 * g[10] + a1 * g[11] + a2 * g[12]
     pc = m0 * g[3] + m1 * g[4] + m2 * g[5]
-    ph = np.abs(m0) * g[6] + np.abs(m1) * g[7] + np.abs(m2) * g[8]
+    ph = a0 * g[6] + a1 * g[7] + a2 * g[8]
     tol = g[9]
-    sep_l |= tvl[12] > np.maximum(pa, pc + ph) + tol
-    sep_l |= tvl[13] < np.minimum(pa, pc - ph) - tol
+    sep_l |= tvl[12] > np.maximum(pa + pah, pc + ph) + tol
+    sep_l |= tvl[13] < np.minimum(pa - pah, pc - ph) - tol
     sep[live] = sep_l
     return sep
 
@@ -366,7 +392,7 @@ def _default_eps(bvh_or_scale) -> float:
 
 
 def shafts_empty(bvh: TriangleBVH, apex, box_min, box_max, eps: float | None = None,
-                 stats: dict | None = None) -> np.ndarray:
+                 stats: dict | None = None, apex_max=None) -> np.ndarray:
     """Conservative shaft emptiness test for S shafts.
 
     bvh: TriangleBVH of the scene's triangles.
@@ -378,13 +404,16 @@ def shafts_empty(bvh: TriangleBVH, apex, box_min, box_max, eps: float | None = N
         EPS_REL * bvh.diagonal. The rounding tolerance TOL_REL * M is added.
     stats: optional dict, receives "pairs_node" and "pairs_triangle" (pairs
         tested).
+    apex_max (S,3): optional; the apexes are then boxes [apex, apex_max]
+        (e.g. of a block of shading points) and the shaft is the hull of the
+        two boxes: empty proves every shaft from a point of the apex box.
 
     Returns (S,) bool: True only if no triangle touches, crosses or lies in
     conv({apex} u box) (within eps).
     """
     if eps is None:
         eps = _default_eps(bvh.diagonal)
-    sh = _Shafts(apex, box_min, box_max, eps, bvh.scene_abs)
+    sh = _Shafts(apex, box_min, box_max, eps, bvh.scene_abs, apex_max)
     s = sh.n
     empty = np.ones(s, bool)
     if s == 0 or bvh.n_triangles == 0:
@@ -426,12 +455,13 @@ def shafts_empty(bvh: TriangleBVH, apex, box_min, box_max, eps: float | None = N
 
 
 def shaft_triangle_separated(apex, box_min, box_max, tri_vertices, eps: float = 0.0,
-                             scene_abs: float | None = None) -> np.ndarray:
+                             scene_abs: float | None = None, apex_max=None) -> np.ndarray:
     """The leaf test of shafts_empty for R (shaft, triangle) pairs.
 
     apex, box_min, box_max (R,3), tri_vertices (R,3,3); eps as in
     shafts_empty (default 0: only the rounding tolerance); scene_abs the
-    coordinate magnitude used for the tolerance (None: of these triangles).
+    coordinate magnitude used for the tolerance (None: of these triangles);
+    apex_max as in shafts_empty (box apexes).
     Returns (R,) bool: True only if the triangle certainly misses the hull.
     """
     tri = np.ascontiguousarray(tri_vertices, dtype=np.float32).reshape(-1, 3, 3)
@@ -440,7 +470,7 @@ def shaft_triangle_separated(apex, box_min, box_max, tri_vertices, eps: float = 
     if scene_abs is None:
         scene_abs = float(np.abs(tri).max())
     data = _triangle_records(tri)
-    sh = _Shafts(apex, box_min, box_max, eps, scene_abs)
+    sh = _Shafts(apex, box_min, box_max, eps, scene_abs, apex_max)
     return _triangles_separated(sh.cols, np.arange(sh.n), data)
 
 

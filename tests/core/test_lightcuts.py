@@ -241,6 +241,25 @@ def test_lower_bounds_keep_the_targets(scene_and_reference, mode, grid_cache):
         assert np.all(np.abs(lum - ref) - bound <= 1e-4 * np.maximum(ref, lum) + 1e-7)
 
 
+@pytest.mark.parametrize("fallback", [False, True])
+def test_grouped_shaft_proofs_keep_every_pixel_within_its_bound(fallback):
+    """One box-apex shaft per group of points (FullVisibility.group_pixels):
+    a proof then covers every point of the group, so every pixel must still
+    lie within its (upper - lower) bound."""
+    scene = testscenes.partition_room(2000, 48, 36)
+    renderer = Renderer(scene)
+    reference = renderer.render(RenderSettings(reference=True))
+    fv = renderer.lower_bounds()
+    fv.group_pixels, fv.point_fallback = 8, fallback
+    result = renderer.render(RenderSettings(lower_bounds=True, max_cut=100000))
+    assert result.stats["shafts_empty"] > 0
+    lum, ref = result.radiance @ LUM, reference.radiance @ LUM
+    with np.errstate(invalid="ignore"):
+        bound = np.where(np.isinf(result.error_bound), np.inf, result.error_bound * lum)
+    assert np.all(np.abs(lum - ref) - bound <= 1e-4 * np.maximum(ref, lum) + 1e-7)
+    renderer.close()
+
+
 def test_lower_bounds_shrink_cuts_and_save_rays():
     scene = testscenes.room_with_point_lights(1000, 48, 36)
     renderer = Renderer(scene)

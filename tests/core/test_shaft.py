@@ -27,37 +27,46 @@ import pytest
 from lightcuts_core import shaft
 from lightcuts_core.shaft import TriangleBVH, shaft_triangle_separated, shafts_empty
 
-_TRIPLES = np.array(list(itertools.combinations(range(9), 3)))      # (84,3)
-_PAIRS = np.array(list(itertools.combinations(range(9), 2)))        # (36,2)
-CASES = {"pairs": 0}
+CASES = {"pairs": 0, "box_pairs": 0}
 
 
-def hull_vertices(apex, bmin, bmax):
-    """(R,9,3) float64: apex + 8 corners."""
+def _corners(lo, hi):
+    return [np.where([(c >> 0) & 1, (c >> 1) & 1, (c >> 2) & 1], hi, lo) for c in range(8)]
+
+
+def hull_vertices(apex, bmin, bmax, apex_max=None):
+    """(R,9,3) float64: apex + 8 corners; with apex_max (a box apex)
+    (R,16,3): the 8 corners of each box."""
     a = apex.astype(np.float64)
     lo, hi = bmin.astype(np.float64), bmax.astype(np.float64)
-    corners = [np.where([(c >> 0) & 1, (c >> 1) & 1, (c >> 2) & 1], hi, lo) for c in range(8)]
-    return np.stack([a] + corners, axis=1)
+    first = [a] if apex_max is None else _corners(a, apex_max.astype(np.float64))
+    return np.stack(first + _corners(lo, hi), axis=1)
 
 
-def exact_gap(apex, bmin, bmax, tri, chunk=2000):
+def exact_gap(apex, bmin, bmax, tri, chunk=2000, apex_max=None):
     """(R,) float64: the largest separating gap over the candidate axes
     (unit axes); <= 0 means the triangle meets the hull."""
     out = np.empty(apex.shape[0])
+    n_v = 9 if apex_max is None else 16
+    triples = np.array(list(itertools.combinations(range(n_v), 3)))
+    pairs = np.array(list(itertools.combinations(range(n_v), 2)))
+    if apex_max is not None:
+        chunk = min(chunk, 150)
     for s in range(0, apex.shape[0], chunk):
         e = slice(s, s + chunk)
-        h = hull_vertices(apex[e], bmin[e], bmax[e])                   # (r,9,3)
+        h = hull_vertices(apex[e], bmin[e], bmax[e],
+                          None if apex_max is None else apex_max[e])  # (r,V,3)
         t = tri[e].astype(np.float64)                                 # (r,3,3)
         te = t[:, [1, 2, 0]] - t                                      # (r,3,3) edges
         tn = np.cross(te[:, 0], te[:, 1])[:, None]                    # (r,1,3)
-        hd = h[:, _PAIRS[:, 1]] - h[:, _PAIRS[:, 0]]                  # (r,36,3)
-        p0, p1, p2 = (h[:, _TRIPLES[:, i]] for i in range(3))
+        hd = h[:, pairs[:, 1]] - h[:, pairs[:, 0]]                    # (r,36,3)
+        p0, p1, p2 = (h[:, triples[:, i]] for i in range(3))
         hn = np.cross(p1 - p0, p2 - p0)                               # (r,84,3)
         axes = [hn, tn,
-                np.cross(te[:, :, None], hd[:, None]).reshape(-1, 108, 3),
+                np.cross(te[:, :, None], hd[:, None]).reshape(-1, 3 * len(pairs), 3),
                 np.cross(tn, te),
                 np.cross(tn, hd),
-                np.cross(hn[:, :, None], te[:, None]).reshape(-1, 252, 3)]
+                np.cross(hn[:, :, None], te[:, None]).reshape(-1, 3 * len(triples), 3)]
         ax = np.concatenate(axes, axis=1)                             # (r,A,3)
         length = np.linalg.norm(ax, axis=2)
         scale = np.abs(h).max(axis=(1, 2)) + np.abs(t).max(axis=(1, 2))
@@ -93,14 +102,15 @@ def random_shafts(rng, n):
     return apex.astype(np.float32), bmin.astype(np.float32), bmax.astype(np.float32)
 
 
-def random_triangles(rng, apex, bmin, bmax, mode):
+def random_triangles(rng, apex, bmin, bmax, mode, apex_max=None):
     """(n,3,3) float32 triangles of one category relative to the shafts."""
     n = apex.shape[0]
-    h = hull_vertices(apex, bmin, bmax)
+    h = hull_vertices(apex, bmin, bmax, apex_max)
+    n_v = h.shape[1]
     scale = np.linalg.norm(bmax.astype(np.float64) - apex, axis=1)[:, None] + 0.1
 
     def hull_point(k=1):
-        w = rng.exponential(size=(n, k, 9)) ** 3             # spread towards vertices
+        w = rng.exponential(size=(n, k, n_v)) ** 3           # spread towards vertices
         w /= w.sum(2, keepdims=True)
         return np.einsum("nkv,nvc->nkc", w, h)
 
@@ -115,7 +125,7 @@ def random_triangles(rng, apex, bmin, bmax, mode):
         t[:, 1:] += rand_dir(2) * scale[:, None] * rng.uniform(0.2, 3, (n, 2, 1))
     elif mode == "touching":
         # a vertex (or an edge's midpoint) at a hull vertex or on a box face
-        v = h[np.arange(n), rng.integers(0, 9, n)]
+        v = h[np.arange(n), rng.integers(0, n_v, n)]
         on_face = rng.random(n) < 0.4
         lo, hi = bmin.astype(np.float64), bmax.astype(np.float64)
         f = lo + rng.random((n, 3)) * (hi - lo)
@@ -176,9 +186,56 @@ def test_never_empty_when_a_triangle_meets_the_hull(mode):
         assert sep[clear].mean() > 0.9, (mode, sep[clear].mean())
 
 
+def random_box_apexes(rng, apex, bmin, bmax):
+    """Box apexes [lo, hi] (n,3) float32 around the point apexes: blocks of
+    shading points (some flat like points on a wall, some points, some
+    reaching into or around the node box)."""
+    n = apex.shape[0]
+    size = np.exp(rng.uniform(np.log(0.001), np.log(2), (n, 3)))
+    size[rng.random((n, 3)) < 0.3] = 0                       # flat (a wall's block)
+    size[rng.random(n) < 0.05] = 0                           # a point
+    lo = apex - rng.random((n, 3)) * size
+    hi = lo + size
+    return lo.astype(np.float32), np.maximum(hi.astype(np.float32), lo.astype(np.float32))
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_box_apex_never_empty_when_a_triangle_meets_the_hull(mode):
+    # the hull of two boxes (a block of shading points and a node's box)
+    rng = np.random.default_rng(40 + MODES.index(mode))
+    n = 1500
+    apex, bmin, bmax = random_shafts(rng, n)
+    alo, ahi = random_box_apexes(rng, apex, bmin, bmax)
+    tri = random_triangles(rng, alo, bmin, bmax, mode, apex_max=ahi)
+    gap = exact_gap(alo, bmin, bmax, tri, apex_max=ahi)
+    meets = gap <= 0
+    for eps in (0.0, 1e-4):
+        sep = shaft_triangle_separated(alo, bmin, bmax, tri, eps=eps, apex_max=ahi)
+        bad = sep & meets
+        assert not bad.any(), (mode, eps, np.flatnonzero(bad)[:5], gap[bad][:5])
+    CASES["box_pairs"] += n
+    if mode in ("inside", "crossing", "enclosing"):
+        assert meets.mean() > 0.95, (mode, meets.mean())
+    if mode in ("far", "near"):
+        clear = gap > 0.02 * np.linalg.norm(bmax - alo, axis=1)
+        sep = shaft_triangle_separated(alo, bmin, bmax, tri, apex_max=ahi)
+        assert clear.sum() > n // 4
+        assert sep[clear].mean() > 0.9, (mode, sep[clear].mean())
+
+
+def test_box_apex_of_zero_size_is_the_point_apex():
+    rng = np.random.default_rng(7)
+    apex, bmin, bmax = random_shafts(rng, 2000)
+    tri = random_triangles(rng, apex, bmin, bmax, "near")
+    a = shaft_triangle_separated(apex, bmin, bmax, tri)
+    b = shaft_triangle_separated(apex, bmin, bmax, tri, apex_max=apex.copy())
+    np.testing.assert_array_equal(a, b)
+
+
 def test_case_count():
     # runs after the property tests in file order
     assert CASES["pairs"] >= 20_000, CASES
+    assert CASES["box_pairs"] >= 9_000, CASES
 
 
 def random_scene(rng, n_tri):
