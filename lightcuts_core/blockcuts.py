@@ -333,6 +333,7 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
     e_err = _group_errors(forest, groups, e_g, e_node, timer, visibility)
 
     parked = _ParkedBlocks()
+    pulled = False
 
     while True:
         with timer("cut_selection"):
@@ -357,6 +358,13 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
                 e_g, e_node, e_err, e_off = parked.remove(lambda g_, n_, err_: err_ > recheck[g_])
                 if e_g.size == 0:
                     break
+                pulled = True
+        if pulled:
+            # Parked bounds may be inherited from the parent (looser): bound
+            # the pulled nodes exactly before deciding.
+            e_err = _group_errors(forest, groups, e_g, e_node, timer, visibility)
+            pulled = False
+        with timer("cut_selection"):
             cut_size = parked.counts(n_groups) + np.bincount(e_g, minlength=n_groups)
             want = (e_err > threshold[e_g]) & (cut_size[e_g] < max_cut)
 
@@ -415,7 +423,7 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
                 want = _limit_to_budget(want, e_g, e_err, max_cut - cut_size, n_groups)
             keep = ~want
             parked.add(e_g[keep], e_node[keep], e_err[keep], e_off[keep])
-            r_g, r_node, r_off = e_g[want], e_node[want], e_off[want]
+            r_g, r_node, r_off, r_err = e_g[want], e_node[want], e_off[want], e_err[want]
             if r_g.size == 0:
                 e_g, e_node, e_err, e_off = r_g, r_node, e_err[:0], r_off
                 continue
@@ -437,7 +445,16 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
             e_g = np.repeat(r_g, 2)
             e_node = np.stack([shared, other], axis=1).reshape(-1).astype(np.int32)
             e_off = np.stack([r_off, o_off], axis=1).reshape(-1)
-        e_err = _group_errors(forest, groups, e_g, e_node, timer, visibility)
+            # A child's bound over the block is at most its parent's times
+            # the intensity ratio (lightcuts._parent_ratio: the parent's
+            # bound holds for every light below it); only children that this
+            # cannot settle are bounded exactly.
+            e_err = np.repeat(r_err, 2) * np.take(forest.parent_ratio, e_node)
+            e_err[np.take(forest.leaf, e_node)] = 0
+            exact = np.flatnonzero(e_err > np.take(threshold, e_g))
+        if exact.size:
+            e_err[exact] = _group_errors(forest, groups, np.take(e_g, exact), np.take(e_node, exact), timer,
+                                         visibility)
 
     with timer("shading"):
         pk_g, pk_node, pk_err, pk_off = parked.arrays()
