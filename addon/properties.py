@@ -63,7 +63,7 @@ class LightcutsRenderSettings(bpy.types.PropertyGroup):
         description="Preprocess a view-independent grid of light clusters invisible from each "
                     "cell (sampled; cached on disk and reused for other cameras and frames while "
                     "geometry and lights stay put); invisible clusters get an error bound of 0",
-        default=False)
+        default=True)
     use_lower_bounds: BoolProperty(
         name="Lower Bounds",
         description="Prove light clusters fully visible by shaft culling and bound their error by "

@@ -51,7 +51,7 @@ def run(sizes, width, height, ref_pixels, error, max_cut, threads, block_cuts=Fa
         renderer = Renderer(scene, threads=threads)
         t0 = time.perf_counter()
         lc = renderer.render(RenderSettings(error=error, max_cut=max_cut, threads=threads,
-                                            block_cuts=block_cuts))
+                                            block_cuts=block_cuts, visibility_grid=False))
         t_lc = time.perf_counter() - t0
         n_pixels = width * height
         subset = None if ref_pixels >= n_pixels else pixel_subset(width, height, ref_pixels)

@@ -7,8 +7,10 @@ For the conference room (4,000 lights on its 24 fixtures) and a shadow-heavy
 room (2,000 lights, most behind partitions) it renders with plain Lightcuts,
 each extension alone and all combined, and prints the average cut, the
 render time, the preprocess time (the visibility grid, built once per scene
-and cached on disk: the first build is timed, later renders reuse it) and the
-error percentiles against the exact reference on a fixed pixel subset.
+and cached on disk: the first build is timed, later renders reuse it), the
+error percentiles against the exact reference on a fixed pixel subset and
+how many of its pixels are off by more than 10% (e.g. black pixels from a
+wrong mark of the sampled visibility grid).
 Times are wall seconds of this run; compare ratios within one run.
 """
 
@@ -25,13 +27,14 @@ from . import testscenes
 from .bench import LUM, pixel_subset
 from .render import Renderer, RenderSettings
 
+_OFF = dict(block_cuts=False, visibility_grid=False, lower_bounds=False)
 MODES = {
-    "plain": dict(block_cuts=False),
-    "visibility grid": dict(block_cuts=False, visibility_grid=True),
-    "lower bounds": dict(block_cuts=False, lower_bounds=True),
-    "block cuts": dict(block_cuts=True),
-    "grid + lower": dict(block_cuts=False, visibility_grid=True, lower_bounds=True),
-    "grid + block": dict(block_cuts=True, visibility_grid=True),
+    "plain": dict(_OFF),
+    "visibility grid": dict(_OFF, visibility_grid=True),
+    "lower bounds": dict(_OFF, lower_bounds=True),
+    "block cuts": dict(_OFF, block_cuts=True),
+    "grid + lower": dict(_OFF, visibility_grid=True, lower_bounds=True),
+    "grid + block": dict(_OFF, block_cuts=True, visibility_grid=True),
 }
 
 
@@ -76,7 +79,7 @@ def run(scenes, width, height, ref_pixels, error, out=sys.stdout):
             print(f"{name:11s} {mode:16s} | cut {cut:6.1f} ({100 * (cut / base[0] - 1):+5.0f}%) | "
                   f"render {t:6.1f} s ({100 * (t / base[1] - 1):+5.0f}%) | preprocess {pre:5.1f} s | "
                   f"error mean {100 * rel.mean():.2f}% p99 {100 * np.percentile(rel, 99):.2f}% "
-                  f"max {100 * rel.max():.2f}%", file=out, flush=True)
+                  f"max {100 * rel.max():.2f}% | >10%: {int((rel > 0.1).sum())} of {rel.size} px", file=out, flush=True)
         renderer.close()
 
 

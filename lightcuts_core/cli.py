@@ -70,8 +70,9 @@ def main(argv=None) -> int:
     r.add_argument("--block-cuts", action="store_true",
                    help="coherent block cuts (seed sec. 3.2) instead of a cut per shading point")
     r.add_argument("--block-size", type=int, default=8, help="block side in pixels for block cuts (default 8)")
-    r.add_argument("--visibility-grid", action="store_true",
-                   help="invisible clusters from a cached, view-independent visibility grid (seed sec. 3.1)")
+    r.add_argument("--visibility-grid", action=argparse.BooleanOptionalAction, default=True,
+                   help="invisible clusters from a cached, view-independent visibility grid (seed sec. 3.1; "
+                        "on by default, --no-visibility-grid turns it off)")
     r.add_argument("--lower-bounds", action="store_true",
                    help="lower bounds for nodes proven fully visible by shaft culling (seed sec. 3.1; "
                         "per-pixel cuts only)")

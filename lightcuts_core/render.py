@@ -49,7 +49,8 @@ class RenderSettings:
     block_split_cut: int = 128
     # Invisible clusters (seed sec. 3.1): a view-independent, cached
     # visibility grid; nodes invisible from a point's cell get bound 0.
-    visibility_grid: bool = False
+    # On by default: bench_extensions measured it faster on both scenes (README).
+    visibility_grid: bool = True
     visibility_cache_dir: str | None = None
     # Lower bounds (seed sec. 3.1): a node whose shaft to the point is empty
     # is fully visible: its error is (upper - lower) bound and its

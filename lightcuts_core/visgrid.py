@@ -23,7 +23,7 @@ are the extreme points of the cell's surface: for a planar convex piece and
 one convex occluder the shadow is convex, so if any point of the piece is
 lit, one of its vertices is. Cluttered cells get more points:
 S_c = clip(points_per_triangle * (triangle pieces in c), points_per_cell,
-max_points_per_cell) (defaults 2, 32, 256). Lights of a node: L_k =
+max_points_per_cell) (defaults 2, 64, 512). Lights of a node: L_k =
 clip(1 + 8 + ceil(sqrt(lights of k)), 16, 64) (big nodes get more, since a
 false mark high in a tree hides its whole subtree): its representative, its 8 extreme lights (largest dot(y, u) over the node's
 lights for the 8 box diagonals u = (+-1, +-1, +-1), found bottom-up: the
@@ -102,8 +102,8 @@ DEFAULT_PARAMS = dict(
     resolution=None,         # (nx, ny, nz); overrides cell_size
     max_cells=32,            # cells along the longest axis when neither is given
     max_depth=7,             # test every node of depth <= max_depth of each tree
-    points_per_cell=32,      # S: fewest surface sample points per cell
-    max_points_per_cell=256,  # most points per cell (cluttered cells)
+    points_per_cell=64,      # S: fewest surface sample points per cell
+    max_points_per_cell=512,  # most points per cell (cluttered cells)
     points_per_triangle=2,   # S_c = clip(2 * triangle pieces in the cell, S, max)
     lights_per_node=16,      # L sample lights per node (representative + L-1)
     max_lights_per_node=64,  # big nodes: L_k = clip(1 + E + ceil(sqrt(lights)), L, this)

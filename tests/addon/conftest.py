@@ -8,6 +8,11 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
+# The visibility grid is on by default: keep its cache out of the home directory.
+if "LIGHTCUTS_CACHE_DIR" not in os.environ:
+    import tempfile
+    os.environ["LIGHTCUTS_CACHE_DIR"] = tempfile.mkdtemp(prefix="lightcuts-test-cache-")
+
 sys.path.insert(0, os.path.dirname(__file__))
 
 

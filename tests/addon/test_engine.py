@@ -47,7 +47,9 @@ def test_render_settings_mapping(empty_scene):
     props.use_block_cuts, props.block_size, props.block_split_cut = True, "16", 64
     st = make_settings(props)
     assert (st.block_cuts, st.block_size, st.block_split_cut) == (True, 16, 64)
-    assert not st.visibility_grid
+    assert st.visibility_grid  # on by default (README, Extensions)
+    props.use_visibility_grid = False
+    assert not make_settings(props).visibility_grid
     props.use_visibility_grid = True
     assert make_settings(props).visibility_grid
     props.use_lower_bounds = True

@@ -42,12 +42,14 @@ def scene_and_reference(request):
 
 # Plain Lightcuts (a cut per shading point) and the seed's coherent block
 # cuts (a cut per 8x8 block, split when incoherent) must both meet the targets.
-MODES = {"plain": dict(block_cuts=False), "block": dict(block_cuts=True)}
+# (The visibility grid is on by default; these modes turn it off.)
+MODES = {"plain": dict(block_cuts=False, visibility_grid=False),
+         "block": dict(block_cuts=True, visibility_grid=False)}
 # With the seed's visibility grid (sec. 3.1), alone and with block cuts.
 GRID_MODES = {"grid": dict(block_cuts=False, visibility_grid=True),
               "grid+block": dict(block_cuts=True, visibility_grid=True)}
 # Lower bounds by shaft culling (seed sec. 3.1), alone and with the grid.
-LOWER_MODES = {"lower": dict(block_cuts=False, lower_bounds=True),
+LOWER_MODES = {"lower": dict(block_cuts=False, lower_bounds=True, visibility_grid=False),
                "lower+grid": dict(block_cuts=False, lower_bounds=True, visibility_grid=True)}
 
 
@@ -110,7 +112,7 @@ def test_error_zero_equals_reference(build, mode):
 def test_cut_statistics_are_consistent():
     scene = testscenes.room_with_point_lights(2000, 48, 36)
     renderer = Renderer(scene)
-    result = renderer.render(RenderSettings(max_cut=50, block_cuts=False))
+    result = renderer.render(RenderSettings(max_cut=50, block_cuts=False, visibility_grid=False))
     hit = result.alpha > 0
     assert result.cut_size[hit].max() <= 50
     assert result.cut_size[hit].min() >= 1
@@ -126,8 +128,8 @@ def test_cut_statistics_are_consistent():
 
 def test_threads_do_not_change_the_image():
     scene = testscenes.room_with_point_lights(500, 48, 36)
-    one = Renderer(scene, threads=1).render(RenderSettings(tile_size=16, threads=1))
-    two = Renderer(scene, threads=2).render(RenderSettings(tile_size=16, threads=2))
+    one = Renderer(scene, threads=1).render(RenderSettings(tile_size=16, threads=1, visibility_grid=False))
+    two = Renderer(scene, threads=2).render(RenderSettings(tile_size=16, threads=2, visibility_grid=False))
     np.testing.assert_array_equal(one.radiance, two.radiance)
     np.testing.assert_array_equal(one.cut_size, two.cut_size)
 
@@ -141,19 +143,19 @@ def test_cancel_keeps_the_partial_image():
         calls.append(1)
         return True
 
-    partial = renderer.render(RenderSettings(tile_size=16, threads=1), cancel=cancel)
+    partial = renderer.render(RenderSettings(tile_size=16, threads=1, visibility_grid=False), cancel=cancel)
     assert partial.cancelled
     assert 0 < partial.stats["tiles_done"] < partial.stats["tiles"]
     assert (partial.alpha > 0).sum() > 0  # the finished tiles are there
-    full = renderer.render(RenderSettings(tile_size=16, threads=1))
+    full = renderer.render(RenderSettings(tile_size=16, threads=1, visibility_grid=False))
     assert not full.cancelled and full.stats["tiles_done"] == full.stats["tiles"]
 
 
 def test_antialiasing_samples_average_to_the_pixel():
     scene = testscenes.room_with_point_lights(200, 32, 24)
     renderer = Renderer(scene)
-    centre = renderer.render(RenderSettings(spp=1))
-    aa = renderer.render(RenderSettings(spp=16, filter="gaussian", filter_width=1.5))
+    centre = renderer.render(RenderSettings(spp=1, visibility_grid=False))
+    aa = renderer.render(RenderSettings(spp=16, filter="gaussian", filter_width=1.5, visibility_grid=False))
     assert aa.stats["samples"] == 16 * 32 * 24
     # Same overall brightness; different at edges.
     ratio = aa.radiance.mean() / centre.radiance.mean()
@@ -166,7 +168,7 @@ def test_block_cuts_share_cuts_and_split_where_incoherent():
     8x8 block's cut) and split down to single pixels at shadow boundaries."""
     scene = testscenes.room_with_point_lights(1000, 128, 96)
     renderer = Renderer(scene)
-    result = renderer.render(RenderSettings(block_cuts=True, block_size=8))
+    result = renderer.render(RenderSettings(block_cuts=True, block_size=8, visibility_grid=False))
     hit = result.alpha > 0
     sizes = result.block_size[hit]
     assert set(np.unique(sizes)) <= {1.0, 2.0, 4.0, 8.0}
@@ -178,7 +180,7 @@ def test_block_cuts_share_cuts_and_split_where_incoherent():
     for k in np.unique(key)[:50]:
         sel = key == k
         assert np.unique(result.cut_size[ys[sel], xs[sel]]).size == 1
-    plain = renderer.render(RenderSettings(block_cuts=False))
+    plain = renderer.render(RenderSettings(block_cuts=False, visibility_grid=False))
     assert np.all(plain.block_size[hit] == 1)
 
 
@@ -198,7 +200,7 @@ def test_visibility_grid_keeps_the_targets(scene_and_reference, mode, grid_cache
     assert np.percentile(rel, 99) <= 0.02, f"{name}/{mode}: p99 {np.percentile(rel, 99):.4f}"
     assert rel.mean() <= 0.005, f"{name}/{mode}: mean {rel.mean():.4f}"
     default = renderer.render(RenderSettings(max_cut=max_cut, **settings))
-    plain = renderer.render(RenderSettings(max_cut=max_cut, block_cuts=False))
+    plain = renderer.render(RenderSettings(max_cut=max_cut, block_cuts=False, visibility_grid=False))
     rel_default, _ = _relative_errors(default, reference)
     rel_plain, _ = _relative_errors(plain, reference)
     assert rel_default.mean() <= rel_plain.mean() * 1.25 + 1e-3
@@ -208,7 +210,7 @@ def test_visibility_grid_keeps_the_targets(scene_and_reference, mode, grid_cache
 def test_visibility_grid_shrinks_cuts_in_deep_shadow(grid_cache):
     scene = testscenes.partition_room(2000, 64, 48)
     renderer = Renderer(scene)
-    plain = renderer.render(RenderSettings(block_cuts=False))
+    plain = renderer.render(RenderSettings(block_cuts=False, visibility_grid=False))
     grid = renderer.render(RenderSettings(block_cuts=False, visibility_grid=True,
                                           visibility_cache_dir=grid_cache))
     assert grid.stats["cut_mean"] < 0.7 * plain.stats["cut_mean"]
@@ -251,7 +253,7 @@ def test_grouped_shaft_proofs_keep_every_pixel_within_its_bound(fallback):
     reference = renderer.render(RenderSettings(reference=True))
     fv = renderer.lower_bounds()
     fv.group_pixels, fv.point_fallback = 8, fallback
-    result = renderer.render(RenderSettings(lower_bounds=True, max_cut=100000))
+    result = renderer.render(RenderSettings(lower_bounds=True, max_cut=100000, visibility_grid=False))
     assert result.stats["shafts_empty"] > 0
     lum, ref = result.radiance @ LUM, reference.radiance @ LUM
     with np.errstate(invalid="ignore"):
@@ -263,8 +265,8 @@ def test_grouped_shaft_proofs_keep_every_pixel_within_its_bound(fallback):
 def test_lower_bounds_shrink_cuts_and_save_rays():
     scene = testscenes.room_with_point_lights(1000, 48, 36)
     renderer = Renderer(scene)
-    plain = renderer.render(RenderSettings())
-    lower = renderer.render(RenderSettings(lower_bounds=True))
+    plain = renderer.render(RenderSettings(visibility_grid=False))
+    lower = renderer.render(RenderSettings(lower_bounds=True, visibility_grid=False))
     assert lower.stats["shafts_empty"] > 0
     assert lower.stats["cut_mean"] < 0.85 * plain.stats["cut_mean"]
     assert lower.stats["shadow_rays"] < plain.stats["shadow_rays"]
