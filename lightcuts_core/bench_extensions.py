@@ -2,6 +2,7 @@
 
     python -m lightcuts_core.bench_extensions [--width 320 --height 240]
                                               [--ref-pixels 3000] [--scenes conference partitions]
+                                              [--repeat N] [--modes plain "visibility grid" ...]
 
 For the conference room (4,000 lights on its 24 fixtures) and a shadow-heavy
 room (2,000 lights, most behind partitions) it renders with plain Lightcuts,
@@ -11,7 +12,10 @@ and cached on disk: the first build is timed, later renders reuse it), the
 error percentiles against the exact reference on a fixed pixel subset and
 how many of its pixels are off by more than 10% (e.g. black pixels from a
 wrong mark of the sampled visibility grid).
-Times are wall seconds of this run; compare ratios within one run.
+Times are wall seconds and process CPU seconds (all threads) of this run;
+on a shared machine CPU time varies less. With --repeat N every mode is
+rendered N times, alternating, and the medians are printed. Compare ratios
+within one run.
 """
 
 from __future__ import annotations
@@ -49,10 +53,12 @@ def _scene(name, width, height):
     raise ValueError(f"unknown scene {name!r}")
 
 
-def run(scenes, width, height, ref_pixels, error, out=sys.stdout):
+def run(scenes, width, height, ref_pixels, error, out=sys.stdout, repeat=1, modes=None):
     cache_dir = tempfile.mkdtemp(prefix="lightcuts-bench-cache-")
+    modes = list(MODES) if modes is None else modes
     print(f"# extensions benchmark at {width}x{height}, error {error}; reference on {ref_pixels} "
-          f"pixels; visibility-grid cache in {cache_dir} (built fresh)", file=out)
+          f"pixels; visibility-grid cache in {cache_dir} (built fresh); each mode rendered "
+          f"{repeat}x, alternating, medians of wall and process CPU seconds", file=out)
     for name in scenes:
         scene = _scene(name, width, height)
         renderer = Renderer(scene)
@@ -61,25 +67,36 @@ def run(scenes, width, height, ref_pixels, error, out=sys.stdout):
         ref = renderer.render(RenderSettings(reference=True), pixels=subset)
         lum_ref = ref.radiance[ys, xs] @ LUM
         lit = lum_ref > 1e-3 * np.median(lum_ref[lum_ref > 0])
+        pre = {}
+        wall = {m: [] for m in modes}
+        cpu = {m: [] for m in modes}
+        last = {}
+        for _ in range(repeat):
+            for mode in modes:
+                settings = MODES[mode]
+                if settings.get("visibility_grid") and renderer.visibility is None:
+                    t0 = time.perf_counter()
+                    renderer.visibility_grid(cache_dir)
+                    pre[mode] = time.perf_counter() - t0
+                t0, c0 = time.perf_counter(), time.process_time()
+                last[mode] = renderer.render(RenderSettings(error=error, visibility_cache_dir=cache_dir,
+                                                            **settings))
+                wall[mode].append(time.perf_counter() - t0)
+                cpu[mode].append(time.process_time() - c0)
         base = None
-        for mode, settings in MODES.items():
-            pre = 0.0
-            if settings.get("visibility_grid") and renderer.visibility is None:
-                t0 = time.perf_counter()
-                renderer.visibility_grid(cache_dir)
-                pre = time.perf_counter() - t0
-            t0 = time.perf_counter()
-            res = renderer.render(RenderSettings(error=error, visibility_cache_dir=cache_dir, **settings))
-            t = time.perf_counter() - t0
+        for mode in modes:
+            res = last[mode]
             lum = res.radiance[ys, xs] @ LUM
             rel = np.abs(lum - lum_ref)[lit] / lum_ref[lit]
-            cut = res.stats["cut_mean"]
+            cut, t, c = res.stats["cut_mean"], float(np.median(wall[mode])), float(np.median(cpu[mode]))
             if base is None:
-                base = (cut, t)
+                base = (cut, t, c)
             print(f"{name:11s} {mode:16s} | cut {cut:6.1f} ({100 * (cut / base[0] - 1):+5.0f}%) | "
-                  f"render {t:6.1f} s ({100 * (t / base[1] - 1):+5.0f}%) | preprocess {pre:5.1f} s | "
+                  f"render {t:6.1f} s ({100 * (t / base[1] - 1):+5.0f}%) | "
+                  f"cpu {c:6.1f} s ({100 * (c / base[2] - 1):+5.0f}%) | preprocess {pre.get(mode, 0.0):5.1f} s | "
                   f"error mean {100 * rel.mean():.2f}% p99 {100 * np.percentile(rel, 99):.2f}% "
-                  f"max {100 * rel.max():.2f}% | >10%: {int((rel > 0.1).sum())} of {rel.size} px", file=out, flush=True)
+                  f"max {100 * rel.max():.2f}% | >10%: {int((rel > 0.1).sum())} of {rel.size} px",
+                  file=out, flush=True)
         renderer.close()
 
 
@@ -91,8 +108,13 @@ def main(argv=None) -> int:
     parser.add_argument("--height", type=int, default=240)
     parser.add_argument("--ref-pixels", type=int, default=3000)
     parser.add_argument("--error", type=float, default=0.02)
+    parser.add_argument("--repeat", type=int, default=1,
+                        help="render every mode this many times, alternating (medians are printed)")
+    parser.add_argument("--modes", nargs="+", default=None, choices=list(MODES),
+                        help="the modes to run (default: all; the first is the baseline)")
     args = parser.parse_args(argv)
-    run(args.scenes, args.width, args.height, args.ref_pixels, args.error)
+    run(args.scenes, args.width, args.height, args.ref_pixels, args.error, repeat=args.repeat,
+        modes=args.modes)
     return 0
 
 

@@ -10,6 +10,14 @@ and the node is certainly fully visible from a when no triangle meets H.
 True only when no triangle can touch H; False may be returned for an empty
 shaft (the test is a subset of the separating-axis test).
 
+The apex may also be a box A = [apex, apex_max] (a block of shading
+points): H = conv(A u B), Haines & Wallace's own box-to-box shaft. Its
+planes join the same edge of A and of B where A sticks out of B on one of
+the edge's two faces and B out of A on the other; the offsets d_e are
+maxima over the 16 corners of A and B, the triangle-normal axis uses A's
+centre and half extent, and everything below holds with "the 9 vertices"
+read as "the 16 corners". A point apex is the box of zero size.
+
 The hull H (a a point, B a box; Haines & Wallace sec. 3):
     H = AABB(a, B)  n  { x : n_e . x <= d_e  for the silhouette edges e }
 the box faces facing away from a are faces of the shaft's AABB, the other
