@@ -57,7 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--lower-bounds", choices=("on", "off"),
                    help="shaft-culling lower bounds (seed sec. 3.1; default: the file's, off)")
     p.add_argument("--visibility-grid", choices=("on", "off"),
-                   help="cached visibility-grid preprocess (seed sec. 3.1; default: the file's, off)")
+                   help="cached visibility-grid preprocess (seed sec. 3.1; default: the file's, on)")
     return p
 
 
