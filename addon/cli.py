@@ -57,7 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--lower-bounds", choices=("on", "off"),
                    help="shaft-culling lower bounds (seed sec. 3.1; default: the file's, off)")
     p.add_argument("--visibility-grid", choices=("on", "off"),
-                   help="cached visibility-grid preprocess (seed sec. 3.1; default: the file's, off)")
+                   help="cached visibility-grid preprocess (seed sec. 3.1; default: the file's, on)")
     p.add_argument("--indirect", choices=("on", "off"),
                    help="indirect light by VPLs (default: the file's, off)")
     p.add_argument("--vpl-budget", type=int, help="VPLs to deposit (0 = 8 x the direct lights, at least 4096)")
