@@ -1,0 +1,312 @@
+"""Global-illumination benchmark: Lightcuts with indirect light against Cycles with bounces.
+
+    .venv/bin/python -m lightcuts_addon.bench_gi [--scale 50] [--samples 16,64,256]
+        [--ref-samples 1024] [--diffuse] [--visibility-grid] [--cache DIR] [--blend FILE] [--save DIR]
+
+On blend_scenes/conference.blend (24 area lights, Lightcuts light budget
+4,000; 640 x 480 at --scale 100), all in one run:
+
+1. Lightcuts direct only and with indirect light (``use_indirect``, the
+   automatic VPL budget 8 x 4,000 = about 32,000 VPLs, 4 bounces, automatic
+   clamp; plain cuts unless --visibility-grid): cut size, time, VPLs, the
+   share of the VPLs' light the clamp removes;
+2. a converged Cycles render with bounces (diffuse 4 = max bounces, glossy
+   and transmission 0, no clamping, pixel-centre Gaussian 0.01 px filter as
+   the Lightcuts engine's 1 sample per pixel, no denoising or adaptive
+   sampling, CPU): two seeds of --ref-samples/2 each, averaged; cached in
+   --cache (default: a directory in the system's temp dir, not in the
+   repository) and reused while the .blend, the scale,
+   the samples and the bounces stay the same;
+3. Cycles with the same settings over a sweep of sample counts (another
+   seed), each timed, and the relative RMSE of every image against the
+   converged render: sqrt(mean (Y - Y_ref)^2) / mean(Y_ref) on luminance
+   (Rec. 709) over all pixels. The converged render's own noise (from its two
+   seeds) is printed; "RMSE corrected" subtracts it in quadrature. Cycles'
+   error is noise, so its RMSE falls as 1/sqrt(samples): the samples and time
+   Cycles needs for the Lightcuts image's error are extrapolated from the
+   sweep point of nearest error ("Cycles at equal error"), both for the
+   corrected RMSE and for the mean relative error over the pixels brighter
+   than 1% of the mean (the tests' measure, less dominated by a few pixels).
+
+Times are wall-clock seconds of bpy.ops.render.render for Cycles (scene sync
+and BVH included) and the engine's total for Lightcuts (export included) on
+this machine's shared cores, and the process's CPU seconds (all threads) of
+the same calls, steadier when other work shares the cores.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import importlib
+import json
+import math
+import os
+import tempfile
+import time
+
+import bpy
+import numpy as np
+
+LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
+HERE = os.path.dirname(os.path.abspath(__file__))
+DEFAULT_BLEND = os.path.normpath(os.path.join(HERE, "..", "blend_scenes", "conference.blend"))
+DEFAULT_CACHE = os.path.join(tempfile.gettempdir(), "lightcuts_bench_gi")
+CREDITS = "Conference room: Anat Grynberg and Greg Ward, Lawrence Berkeley Laboratory, 1991"
+
+
+def read_rgb(path):
+    import OpenImageIO as oiio
+    buf = oiio.ImageBuf(path)
+    px = buf.get_pixels(oiio.FLOAT)
+    if px is None:
+        raise RuntimeError(f"{path}: {buf.geterror()}")
+    return np.asarray(px, np.float64)[..., :3]
+
+
+def write_rgb(path, rgb, attributes=None):
+    import OpenImageIO as oiio
+    h, w, _ = rgb.shape
+    spec = oiio.ImageSpec(w, h, 3, oiio.FLOAT)
+    spec.attribute("compression", "zip")
+    for key, value in (attributes or {}).items():
+        spec.attribute(key, value)
+    out = oiio.ImageOutput.create(path)
+    if out is None or not out.open(path, spec):
+        raise RuntimeError(f"{path}: {oiio.geterror()}")
+    out.write_image(np.ascontiguousarray(rgb, np.float32))
+    out.close()
+
+
+def mean_rel_err(img, ref):
+    """Mean |Y - Y_ref| / Y_ref over the pixels brighter than 1% of the mean (as the tests)."""
+    y, yr = img @ LUMINANCE, ref @ LUMINANCE
+    mask = yr > 0.01 * yr.mean()
+    return float(np.mean(np.abs(y[mask] - yr[mask]) / yr[mask]))
+
+
+def rel_rmse(img, ref):
+    """sqrt(mean (Y - Y_ref)^2) / mean(Y_ref), luminance, all pixels."""
+    y, yr = img @ LUMINANCE, ref @ LUMINANCE
+    return float(np.sqrt(np.mean((y - yr) ** 2)) / yr.mean())
+
+
+def make_diffuse():
+    """Every Principled BSDF purely Lambertian (Metallic, Specular IOR Level,
+    Coat, Sheen, Transmission, Diffuse Roughness 0; Alpha 1): Cycles and the Lightcuts exporter then model the same
+    diffuse scene (rho_d = Base Color)."""
+    for mat in bpy.data.materials:
+        if mat.node_tree is None:
+            continue
+        for node in mat.node_tree.nodes:
+            if node.bl_idname == "ShaderNodeBsdfPrincipled":
+                for name in ("Metallic", "Specular IOR Level", "Coat Weight", "Sheen Weight", "Diffuse Roughness",
+                             "Transmission Weight"):
+                    if name in node.inputs:
+                        node.inputs[name].default_value = 0.0
+                if "Alpha" in node.inputs:
+                    node.inputs["Alpha"].default_value = 1.0     # window glass: opaque, as Lightcuts
+
+
+def open_scene(blend, scale, diffuse=False):
+    bpy.ops.wm.open_mainfile(filepath=blend)
+    scene = bpy.context.scene
+    if diffuse:
+        make_diffuse()
+    scene.render.resolution_percentage = int(scale)
+    scene.render.use_border = False
+    scene.render.film_transparent = False
+    scene.view_settings.view_transform = "Standard"
+    scene.view_settings.look = "None"
+    scene.view_settings.exposure = 0.0
+    scene.view_settings.gamma = 1.0
+    s = scene.render.image_settings
+    if hasattr(s, "media_type"):
+        s.media_type = "IMAGE"       # before the file format (Blender 5.0)
+    s.file_format = "OPEN_EXR"
+    s.color_depth = "32"
+    return scene
+
+
+def cycles_with_bounces(scene, samples, seed, bounces=4, threads=2):
+    """Cycles: diffuse interreflection only (diffuse = max bounces), pixel
+    centres, no denoising / adaptive sampling / clamping, CPU, fixed seed."""
+    scene.render.engine = "CYCLES"
+    c = scene.cycles
+    c.device = "CPU"
+    c.samples = int(samples)
+    c.use_adaptive_sampling = False
+    c.use_denoising = False
+    c.seed = int(seed)
+    c.use_animated_seed = False
+    c.max_bounces = int(bounces)
+    c.diffuse_bounces = int(bounces)
+    c.glossy_bounces = 0
+    c.transmission_bounces = 0
+    c.volume_bounces = 0
+    c.transparent_max_bounces = 0
+    c.sample_clamp_direct = 0.0
+    c.sample_clamp_indirect = 0.0
+    c.pixel_filter_type = "GAUSSIAN"
+    c.filter_width = 0.01
+    scene.render.use_persistent_data = False
+    scene.render.threads_mode = "FIXED"
+    scene.render.threads = int(threads)
+
+
+def render_cycles(args, samples, seed, tmp):
+    scene = open_scene(args.blend, args.scale, args.diffuse)
+    cycles_with_bounces(scene, samples, seed, args.bounces, args.threads)
+    scene.render.filepath = os.path.join(tmp, f"cycles_{samples}_{seed}.exr")
+    t0, c0 = time.perf_counter(), time.process_time()
+    bpy.ops.render.render(write_still=True)
+    elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
+    return read_rgb(scene.render.filepath), elapsed, cpu
+
+
+def render_lightcuts(args, use_indirect, tmp):
+    engine = importlib.import_module(__package__ + ".engine")
+    scene = open_scene(args.blend, args.scale, args.diffuse)
+    scene.render.engine = "LIGHTCUTS"
+    scene.lightcuts.use_indirect = bool(use_indirect)
+    scene.lightcuts.indirect_bounces = int(args.bounces)
+    scene.lightcuts.vpl_budget = int(args.vpl_budget)
+    scene.lightcuts.use_visibility_grid = bool(args.visibility_grid)   # explicit: plain cuts by default
+    scene.render.filepath = os.path.join(tmp, f"lightcuts_{'gi' if use_indirect else 'direct'}.exr")
+    t0, c0 = time.perf_counter(), time.process_time()
+    bpy.ops.render.render(write_still=True)
+    elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
+    record = engine.LAST_RENDER
+    if record.get("error"):
+        raise RuntimeError(f"Lightcuts render failed: {record['error']}")
+    stats = dict(record["stats"])
+    stats["time_wall"] = elapsed
+    stats["time_cpu"] = cpu
+    stats["light_budget"] = int(scene.lightcuts.light_budget)
+    return read_rgb(scene.render.filepath), stats
+
+
+def converged_reference(args, tmp):
+    """(image, noise estimate, seconds, cached) of the two-seed converged Cycles render."""
+    st = os.stat(args.blend)
+    key = json.dumps([os.path.abspath(args.blend), st.st_size, int(st.st_mtime), args.scale,
+                      args.ref_samples, args.bounces, bpy.app.version_string, bool(args.diffuse)])
+    digest = hashlib.sha1(key.encode()).hexdigest()[:12]
+    os.makedirs(args.cache, exist_ok=True)
+    path = os.path.join(args.cache, f"cycles_ref_{digest}.exr")
+    meta_path = path[:-4] + ".json"
+    if os.path.exists(path) and os.path.exists(meta_path):
+        with open(meta_path) as fh:
+            meta = json.load(fh)
+        return read_rgb(path), meta["noise"], meta["seconds"], True
+    half = args.ref_samples // 2
+    a, ta, _ = render_cycles(args, half, 1, tmp)
+    b, tb, _ = render_cycles(args, half, 2, tmp)
+    ref = 0.5 * (a + b)
+    # the half-difference of two independent renders has the noise of their mean
+    noise = rel_rmse(0.5 * (a - b) + ref, ref)
+    write_rgb(path, ref, {"lightcuts:samples": args.ref_samples, "lightcuts:noise_rel_rmse": noise})
+    with open(meta_path, "w") as fh:
+        json.dump({"key": key, "noise": noise, "seconds": ta + tb}, fh)
+    return ref, noise, ta + tb, False
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--blend", default=DEFAULT_BLEND)
+    parser.add_argument("--scale", type=int, default=100,
+                        help="resolution percentage of the 640 x 480 frame (50 = 320 x 240)")
+    parser.add_argument("--samples", default="16,64,256", help="Cycles sample counts of the sweep")
+    parser.add_argument("--ref-samples", type=int, default=1024,
+                        help="samples of the converged Cycles render (two seeds of half each)")
+    parser.add_argument("--bounces", type=int, default=4, help="diffuse bounces (both renderers)")
+    parser.add_argument("--vpl-budget", type=int, default=0, help="Lightcuts VPL budget (0 = auto)")
+    parser.add_argument("--threads", type=int, default=2, help="Cycles render threads")
+    parser.add_argument("--visibility-grid", action="store_true",
+                        help="Lightcuts with the visibility grid (default: plain cuts, no cached preprocess)")
+    parser.add_argument("--cache", default=DEFAULT_CACHE, help="where the converged render is kept")
+    parser.add_argument("--diffuse", action="store_true",
+                        help="make every material purely diffuse (both renderers): GI without the glossy model")
+    parser.add_argument("--save", default=None, help="directory to keep every image in (EXR)")
+    args = parser.parse_args(argv)
+    sweep = [int(s) for s in args.samples.split(",") if s.strip()]
+    if not os.path.exists(args.blend):
+        parser.error(f"{args.blend} not found (pass --blend)")
+    from . import register
+    register()
+
+    w, h = (int(round(d * args.scale / 100)) for d in (640, 480))
+    print(f"bench_gi: {os.path.basename(args.blend)} at {w} x {h} (--scale {args.scale}% of 640 x 480), "
+          f"{args.bounces} diffuse bounces, Lightcuts {'with' if args.visibility_grid else 'without'} "
+          f"the visibility grid, materials "
+          f"{'made purely diffuse (--diffuse)' if args.diffuse else 'as in the file'}. {CREDITS}.", flush=True)
+    with tempfile.TemporaryDirectory() as scratch:
+        tmp = args.save or scratch
+        if args.save:
+            os.makedirs(args.save, exist_ok=True)
+        direct_img, direct = render_lightcuts(args, False, tmp)
+        print(f"  lightcuts direct: {direct['lights']:,} lights, cut {direct['cut_mean']:.1f}, "
+              f"{direct['time_blender_total']:.1f} s", flush=True)
+        gi_img, gi = render_lightcuts(args, True, tmp)
+        print(f"  lightcuts GI: {gi['lights_direct']:,} lights + {gi['vpls']:,} VPLs, cut {gi['cut_mean']:.1f}, "
+              f"{gi['time_blender_total']:.1f} s (VPLs {gi.get('time_vpl_generation', 0):.1f} s), clamp "
+              f"{gi['vpl_clamp']:.3f} m removes {100 * gi['vpl_clamped_energy']:.2f}% of the VPLs' light",
+              flush=True)
+        ref, ref_noise, ref_seconds, cached = converged_reference(args, tmp)
+        if args.save:
+            write_rgb(os.path.join(args.save, "cycles_converged.exr"), ref)
+        print(f"  cycles converged: {args.ref_samples} spp (2 seeds), noise (relative RMSE) "
+              f"{100 * ref_noise:.2f}%, {ref_seconds:.0f} s{' (cached)' if cached else ''}", flush=True)
+        rows = []
+        for n in sweep:
+            img, seconds, cpu = render_cycles(args, n, 3, tmp)
+            e = rel_rmse(img, ref)
+            rows.append((n, seconds, e, math.sqrt(max(e * e - ref_noise ** 2, 0.0)), mean_rel_err(img, ref), cpu))
+            print(f"  cycles {n} spp: {seconds:.1f} s ({cpu:.1f} CPU s), relative RMSE {100 * e:.2f}%", flush=True)
+
+    def corrected(e):
+        return math.sqrt(max(e * e - ref_noise ** 2, 0.0))
+
+    e_gi, e_direct = rel_rmse(gi_img, ref), rel_rmse(direct_img, ref)
+    y_ratio = float((gi_img @ LUMINANCE).sum() / (ref @ LUMINANCE).sum())
+    print()
+    print(f"Conference room{' (all diffuse)' if args.diffuse else ''}, {w} x {h}, against Cycles {args.ref_samples} spp with {args.bounces} diffuse "
+          f"bounces (its own noise {100 * ref_noise:.2f}% relative RMSE):")
+    print()
+    print("| render | lights | cut | time | CPU time | relative RMSE | RMSE corrected | mean rel. error |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|")
+    print(f"| Lightcuts direct only | {direct['lights']:,} | {direct['cut_mean']:.1f} | "
+          f"{direct['time_blender_total']:.1f} s | {direct['time_cpu']:.1f} s | {100 * e_direct:.1f}% | "
+          f"{100 * corrected(e_direct):.1f}% | {100 * mean_rel_err(direct_img, ref):.1f}% |")
+    print(f"| Lightcuts + indirect | {gi['lights_direct']:,} + {gi['vpls']:,} VPLs | {gi['cut_mean']:.1f} | "
+          f"{gi['time_blender_total']:.1f} s | {gi['time_cpu']:.1f} s | {100 * e_gi:.2f}% | "
+          f"{100 * corrected(e_gi):.2f}% | {100 * mean_rel_err(gi_img, ref):.2f}% |")
+    for n, seconds, e, ec, m, cpu in rows:
+        print(f"| Cycles {n} spp | | | {seconds:.1f} s | {cpu:.1f} s | {100 * e:.2f}% | {100 * ec:.2f}% | "
+              f"{100 * m:.2f}% |")
+    print()
+    print(f"Indirect light: lights x{gi['lights'] / direct['lights']:.1f}, cut "
+          f"x{gi['cut_mean'] / direct['cut_mean']:.2f}, time x{gi['time_blender_total'] / direct['time_blender_total']:.2f}; "
+          f"clamp {gi['vpl_clamp']:.3f} m removes {100 * gi['vpl_clamped_energy']:.2f}% of the VPLs' light; "
+          f"Lightcuts GI / Cycles luminance {y_ratio:.3f}.")
+    if rows:
+        # Cycles' error is noise: error ~ 1/sqrt(spp). From the sweep point whose
+        # error is nearest the Lightcuts image's, the samples for equal error, and
+        # its times scaled by the sample ratio (that point's fixed costs included).
+        for label, lc_err, col in (("relative RMSE, corrected", corrected(e_gi), 3),
+                                   ("mean relative error", mean_rel_err(gi_img, ref), 4)):
+            usable = [r for r in rows if r[col] > 0]
+            if lc_err <= 0 or not usable:
+                continue
+            n, seconds, *_ = best = min(usable, key=lambda r: abs(math.log(r[col] / lc_err)))
+            n_eq = n * (best[col] / lc_err) ** 2
+            t_eq, cpu_eq = seconds * n_eq / n, best[5] * n_eq / n
+            print(f"Cycles at equal error ({label} {100 * lc_err:.2f}%): {n_eq:.0f} spp (from {n} spp), about "
+                  f"{t_eq:.1f} s / {cpu_eq:.1f} CPU s against Lightcuts' {gi['time_blender_total']:.1f} s / "
+                  f"{gi['time_cpu']:.1f} CPU s: Cycles takes x{t_eq / gi['time_blender_total']:.2f} "
+                  f"(CPU x{cpu_eq / gi['time_cpu']:.2f}).")
+    print(f"({CREDITS}.)")
+
+
+if __name__ == "__main__":
+    main()
