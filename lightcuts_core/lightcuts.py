@@ -139,55 +139,150 @@ class CutResult:
     timings: dict
 
 
+# Frontier and parked entries are records of 8 four-byte columns (32 bytes:
+# numpy's np.take moves such rows with one fixed-size copy, ~2.5x faster per
+# entry than 5 gathers of separate arrays): point and node (int32), M*G*V (3
+# float32), error bound (float32), proven visible (int32 0/1), unused.
+_PT, _NODE, _MGV, _ERR, _VIS = 0, 1, slice(2, 5), 5, 6
+_REC = 8
+
+
+def _records(pt, node, mgv, err):
+    """(E, _REC) float32 records (the int32 columns through a view)."""
+    rec = np.zeros((pt.shape[0], _REC), np.float32)
+    rec_i = rec.view(np.int32)
+    rec_i[:, _PT] = pt
+    rec_i[:, _NODE] = node
+    rec[:, _MGV] = mgv
+    rec[:, _ERR] = err
+    return rec
+
+
 class _ParkedCuts:
-    """The cut nodes that met the error criterion when last checked, as flat
-    arrays appended once per round (entries (E,): pt, node, mgv (E,3), err).
+    """The cut nodes that met the error criterion when last checked, as
+    chunks of records (see _records) appended once per round.
 
     live (P,) counts each point's parked nodes; max_err (P,) their largest
     error bound, so a point whose threshold dropped below it is known
-    without a scan."""
+    without a scan. pull() does not rewrite the store: it marks the pulled
+    entries dead (error -inf) and arrays() drops them once at the end."""
 
     def __init__(self, n_points: int):
-        self._chunks: list[tuple] = []
+        self._chunks: list[np.ndarray] = []
+        self._dead = 0
         self.live = np.zeros(n_points, np.int32)
         self.max_err = np.full(n_points, -1.0, np.float32)
         self.n_points = n_points
 
-    def park(self, pt: np.ndarray, node: np.ndarray, mgv: np.ndarray, err: np.ndarray):
-        """Append entries; pt (E,) must be sorted."""
-        if pt.size == 0:
+    def park(self, rec: np.ndarray):
+        """Append records (E, _REC); their points must be sorted."""
+        if rec.shape[0] == 0:
             return
-        self._chunks.append((pt, node, mgv, err))
+        self._chunks.append(rec)
+        pt = rec.view(np.int32)[:, _PT]
         run_start = np.flatnonzero(np.r_[True, pt[1:] != pt[:-1]])
         run_pt = pt[run_start]
         self.live[run_pt] += np.diff(np.r_[run_start, pt.size]).astype(np.int32)
-        self.max_err[run_pt] = np.maximum(self.max_err[run_pt], np.maximum.reduceat(err, run_start))
+        self.max_err[run_pt] = np.maximum(self.max_err[run_pt],
+                                          np.maximum.reduceat(rec[:, _ERR], run_start))
 
     def arrays(self):
-        """All parked entries as one set of arrays (pt, node, mgv, err)."""
+        """All parked entries as one set of arrays (pt, node, mgv, err)
+        (views of one record array)."""
         if not self._chunks:
             z = np.zeros(0, np.int32)
             return z, z, np.zeros((0, 3), np.float32), np.zeros(0, np.float32)
-        if len(self._chunks) > 1:
-            self._chunks = [tuple(np.concatenate(parts) for parts in zip(*self._chunks))]
-        return self._chunks[0]
+        rec = self._chunks[0] if len(self._chunks) == 1 else np.concatenate(self._chunks)
+        if self._dead:
+            rec = np.take(rec, np.flatnonzero(rec[:, _ERR] != -np.inf), axis=0)
+            self._dead = 0
+        self._chunks = [rec]
+        rec_i = rec.view(np.int32)
+        # (contiguous copies: the final sums read them several times)
+        return (rec_i[:, _PT].astype(np.intp), rec_i[:, _NODE].astype(np.intp),
+                np.ascontiguousarray(rec[:, _MGV]), np.ascontiguousarray(rec[:, _ERR]))
 
-    def pull(self, threshold: np.ndarray):
-        """Remove and return, sorted by point, the entries whose error bound
+    def pull(self, threshold: np.ndarray) -> np.ndarray:
+        """Remove and return, sorted by point, the records whose error bound
         exceeds threshold[pt] (points whose estimate dropped since)."""
-        pt, node, mgv, err = self.arrays()
-        out = err > np.take(threshold, pt)
-        keep = np.flatnonzero(~out)
-        out = np.flatnonzero(out)
-        self._chunks = [(np.take(pt, keep), np.take(node, keep), np.take(mgv, keep, axis=0),
-                         np.take(err, keep))]
-        o_pt = np.take(pt, out)
+        out_recs = []
+        for rec in self._chunks:
+            err = rec[:, _ERR]
+            out = np.flatnonzero(err > np.take(threshold, rec.view(np.int32)[:, _PT]))
+            if out.size:
+                out_recs.append(np.take(rec, out, axis=0))
+                err[out] = -np.inf
+                self._dead += out.size
+        out = np.concatenate(out_recs) if out_recs else np.zeros((0, _REC), np.float32)
+        o_pt = out.view(np.int32)[:, _PT]
         self.live -= np.bincount(o_pt, minlength=self.n_points).astype(np.int32)
         # What stays parked is <= threshold: an upper bound of max_err (exact
         # enough: a later recheck at a lower threshold scans again).
         np.minimum(self.max_err, threshold, out=self.max_err)
-        order = out[np.argsort(o_pt, kind="stable")]
-        return np.take(pt, order), np.take(node, order), np.take(mgv, order, axis=0), np.take(err, order)
+        return np.take(out, np.argsort(o_pt, kind="stable"), axis=0)
+
+
+class _RefineTables:
+    """Per-node tables of a forest for the refinement (built once per forest).
+
+    children (K, 8) int32 rows (32 bytes: one gather per refined node):
+    shared child, other child, their bound ratios (float32 bits; 0 at a
+    leaf child, whose error is 0), the other child's representative and kind.
+    ilum (K, 4) float32: intensity * LUM (and 0), so that a node's luminance
+    contribution is a 4-wide gather and a dot product.
+    single_kind: the kind index when the forest has one light kind, else None."""
+
+    def __init__(self, forest):
+        k = forest.rep.shape[0]
+        children = np.zeros((k, 8), np.int32)
+        internal = np.flatnonzero(forest.shared >= 0)
+        sh, ot = forest.shared[internal], forest.other[internal]
+        children[internal, 0] = sh
+        children[internal, 1] = ot
+        ratio = np.where(forest.leaf, np.float32(0), forest.parent_ratio).astype(np.float32)
+        cf = children.view(np.float32)
+        cf[internal, 2] = ratio[sh]
+        cf[internal, 3] = ratio[ot]
+        children[internal, 4] = forest.rep[ot]
+        children[internal, 5] = forest.kind[ot]
+        self.children = children
+        ilum = np.zeros((k, 4), np.float32)
+        ilum[:, :3] = forest.intensity * LUM
+        self.ilum = ilum
+        present = np.unique(forest.kind)
+        self.single_kind = int(present[0]) if present.size == 1 else None
+
+
+def _refine_tables(forest) -> _RefineTables:
+    cache = getattr(forest, "_refine_cache", None)
+    if cache is None or cache[0] is not forest.shared:
+        cache = forest._refine_cache = (forest.shared, _RefineTables(forest))
+    return cache[1]
+
+
+def _shadowed_pairs(scene, points, pt, kinds, rep, tracer, offset_scale, timer, stats_rays, n_points,
+                    known_visible=None):
+    """M*G*V (E,3) float32 of lights rep (E,) of kinds (E,) int (or one kind
+    index for all) at points pt; one shadow ray per pair with non-zero M*G
+    (none where known_visible), counted per point into stats_rays."""
+    if np.ndim(kinds) == 0:
+        groups = [(int(kinds), None)]
+    else:
+        counts = np.bincount(kinds, minlength=len(KINDS))
+        groups = [(k, None if counts[k] == pt.size else np.flatnonzero(kinds == k))
+                  for k in range(len(KINDS)) if counts[k]]
+    if len(groups) == 1 and groups[0][1] is None:
+        mgv, traced_pt = shadowed_mg(KINDS[groups[0][0]], points, pt, rep, scene, tracer, offset_scale,
+                                     timer, known_visible)
+        stats_rays += np.bincount(traced_pt, minlength=n_points).astype(np.int32)
+        return mgv
+    mgv = np.zeros((pt.size, 3), np.float32)
+    for k, sel in groups:
+        kv = None if known_visible is None else np.take(known_visible, sel)
+        mgv[sel], traced_pt = shadowed_mg(KINDS[k], points, np.take(pt, sel), np.take(rep, sel), scene,
+                                          tracer, offset_scale, timer, kv)
+        stats_rays += np.bincount(traced_pt, minlength=n_points).astype(np.int32)
+    return mgv
 
 
 def _gather_kind(forest, scene, points, pt, nodes, tracer, offset_scale, timer, stats_rays, n_points,
@@ -195,25 +290,20 @@ def _gather_kind(forest, scene, points, pt, nodes, tracer, offset_scale, timer, 
     """M*G*V (E,3) float32 of the representatives of `nodes` at points `pt`;
     one shadow ray per pair with non-zero M*G (none where known_visible),
     counted per point into stats_rays."""
-    kinds = np.take(forest.kind, nodes)
-    rep = np.take(forest.rep, nodes)
-    counts = np.bincount(kinds, minlength=len(KINDS))
-    mgv = None
-    for k, kind in enumerate(KINDS):
-        if counts[k] == 0:
-            continue
-        if counts[k] == nodes.size:
-            mgv, traced_pt = shadowed_mg(kind, points, pt, rep, scene, tracer, offset_scale, timer,
-                                         known_visible)
-        else:
-            if mgv is None:
-                mgv = np.zeros((pt.size, 3), np.float32)
-            sel = np.flatnonzero(kinds == k)
-            kv = None if known_visible is None else np.take(known_visible, sel)
-            mgv[sel], traced_pt = shadowed_mg(kind, points, np.take(pt, sel), np.take(rep, sel), scene,
-                                              tracer, offset_scale, timer, kv)
-        stats_rays += np.bincount(traced_pt, minlength=n_points).astype(np.int32)
-    return mgv if mgv is not None else np.zeros((pt.size, 3), np.float32)
+    if pt.size == 0:
+        return np.zeros((0, 3), np.float32)
+    single = _refine_tables(forest).single_kind
+    kinds = single if single is not None else np.take(forest.kind, nodes)
+    return _shadowed_pairs(scene, points, pt, kinds, np.take(forest.rep, nodes), tracer, offset_scale,
+                           timer, stats_rays, n_points, known_visible)
+
+
+def _rowdot(a, b):
+    """Row-wise dot product of the first 3 columns: (E,>=3), (E,>=3) -> (E,)."""
+    out = a[:, 0] * b[:, 0]
+    out += a[:, 1] * b[:, 1]
+    out += a[:, 2] * b[:, 2]
+    return out
 
 
 def _error_bounds(forest, points, pt, nodes, timer):
@@ -329,6 +419,7 @@ def refine_cuts(points, forest: LightForest, scene, tracer, error: float = 0.02,
         z = np.zeros(0)
         return CutResult(np.zeros((0, 3)), z.astype(np.int32), z.astype(np.int32), z, timings)
     max_cut = max(int(max_cut), len(forest.roots))
+    tables = _refine_tables(forest)
 
     # Step 1: the cut of every point starts with the root of every tree.
     with timer("cut_selection"):
@@ -340,46 +431,50 @@ def refine_cuts(points, forest: LightForest, scene, tracer, error: float = 0.02,
     f_err = _error_bounds(forest, points, f_pt, f_node, timer)
     if point_cell is not None:
         apply_invisibility(f_err, visibility, point_cell[f_pt], f_node)
-    f_vis = np.zeros(f_pt.size, bool)  # proven fully visible (empty shaft)
 
     with timer("cut_selection"):
-        # Running estimate per point, for the threshold only (float64).
-        estimate = np.zeros((n_points, 3), np.float64)
-        est0 = f_mgv * forest.intensity[f_node]
-        for c in range(3):
-            estimate[:, c] = np.bincount(f_pt, weights=est0[:, c], minlength=n_points)
+        # Running estimate per point, in luminance, for the threshold only (float64).
+        estimate = np.bincount(f_pt, weights=_rowdot(f_mgv, np.take(tables.ilum, f_node, axis=0)),
+                               minlength=n_points)
+        front = _records(f_pt, f_node, f_mgv, f_err)  # the frontier, sorted by point
         parked = _ParkedCuts(n_points)
+        # cut size = roots + refinements; nodes in the frontier per point
+        cut_size = np.full(n_points, n_roots, np.int32)
         in_frontier = np.bincount(f_pt, minlength=n_points).astype(np.int32)
 
     while True:
         pulled = False
         with timer("cut_selection"):
-            threshold = (error * (estimate @ LUM.astype(np.float64))).astype(np.float32)
-            if f_pt.size == 0:
+            threshold = (error * estimate).astype(np.float32)
+            if front.shape[0] == 0:
                 # Converged for the frontier: parked nodes of points whose
                 # estimate dropped since they were parked are checked again.
                 # (Points whose cut is full are done.)
                 recheck = np.where(parked.live < max_cut, threshold, np.float32(np.inf))
                 if not (parked.max_err > recheck).any():
                     break
-                f_pt, f_node, f_mgv, f_err = parked.pull(recheck)
-                f_vis = np.zeros(f_pt.size, bool)  # (parking forgets the proof; safe)
-                in_frontier = np.bincount(f_pt, minlength=n_points).astype(np.int32)
+                front = parked.pull(recheck)
+                front.view(np.int32)[:, _VIS] = 0  # (parking forgets the proof; safe)
+                in_frontier = np.bincount(front.view(np.int32)[:, _PT], minlength=n_points).astype(np.int32)
                 pulled = True
+            front_i = front.view(np.int32)
+            f_pt, f_node, f_err = front_i[:, _PT], front_i[:, _NODE], front[:, _ERR]
         if pulled:
             # Parked bounds may be inherited from the parent (looser): bound
             # the pulled nodes exactly before deciding.
-            f_err = _error_bounds(forest, points, f_pt, f_node, timer)
+            f_err[:] = _error_bounds(forest, points, f_pt, f_node, timer)
             if point_cell is not None:
                 apply_invisibility(f_err, visibility, point_cell[f_pt], f_node)
         with timer("cut_selection"):
-            cut_size = parked.live + in_frontier
-            want = f_err > threshold[f_pt]
-            want &= cut_size[f_pt] < max_cut
+            thr = np.take(threshold, f_pt)
+            want = f_err > thr
+            if not (cut_size < max_cut).all():
+                want &= np.take(cut_size, f_pt) < max_cut
         if full_visibility is not None and want.any():
             # Try to prove full visibility where the lower bound would make
             # refining unnecessary: (upper - lower) <= threshold.
             with timer("shaft_culling"):
+                f_vis = front_i[:, _VIS] != 0
                 cand = np.flatnonzero(want & ~f_vis & (np.take(forest.kind, f_node) < 2))
                 lb = full_visibility.lower_errors(forest, points, f_pt[cand], f_node[cand])
                 useful = (lb > 0) & (f_err[cand] - lb <= threshold[f_pt[cand]])
@@ -387,59 +482,80 @@ def refine_cuts(points, forest: LightForest, scene, tracer, error: float = 0.02,
                 if test.size:
                     empty = full_visibility.prove(forest, points, f_pt[test], f_node[test])
                     proven = test[empty]
-                    f_vis[proven] = True
+                    front_i[proven, _VIS] = 1
                     f_err[proven] = np.maximum(f_err[proven] - lb[empty], 0)
                     want[proven] = False
         with timer("cut_selection"):
-            if want.any():
+            # (only points that could exceed max_cut need the budget)
+            if want.any() and (cut_size + in_frontier > max_cut).any():
                 want = _limit_to_budget(want, f_pt, f_err, max_cut - cut_size, n_points)
             keep = np.flatnonzero(~want)
-            parked.park(np.take(f_pt, keep), np.take(f_node, keep), np.take(f_mgv, keep, axis=0),
-                        np.take(f_err, keep))
             want = np.flatnonzero(want)
-            c_pt, c_node = np.take(f_pt, want), np.take(f_node, want)
-            c_mgv, c_vis = np.take(f_mgv, want, axis=0), np.take(f_vis, want)
-            c_err = np.take(f_err, want)
-            if c_pt.size == 0:
-                f_pt = f_pt[:0]
-                f_node, f_mgv, f_err, f_vis = f_node[:0], f_mgv[:0], f_err[:0], f_vis[:0]
+            if keep.size:
+                parked.park(front if want.size == 0 else np.take(front, keep, axis=0))
+            if want.size == 0:
+                front = front[:0]
                 in_frontier[:] = 0
                 continue
-            shared = np.take(forest.shared, c_node)
-            other = np.take(forest.other, c_node)
+            parent = np.take(front, want, axis=0)
+            parent_i = parent.view(np.int32)
+            c_pt = np.ascontiguousarray(parent_i[:, _PT])
+            c_thr = np.take(thr, want)
+            # shared child, other child, bound ratios, other's rep and kind
+            ch = np.take(tables.children, parent_i[:, _NODE], axis=0)
+            kinds = tables.single_kind if tables.single_kind is not None else ch[:, 5]
+            c_vis = parent_i[:, _VIS] != 0 if full_visibility is not None else None
 
         # Refine: the shared child keeps M*G*V; the other child needs a ray.
-        o_mgv = _gather_kind(forest, scene, points, c_pt, other, tracer, offset_scale, timer,
-                             stats_rays, n_points, c_vis if full_visibility is not None else None)
+        o_mgv = _shadowed_pairs(scene, points, c_pt, kinds, ch[:, 4], tracer, offset_scale, timer,
+                                stats_rays, n_points, c_vis)
         with timer("cut_selection"):
-            # Estimate update: parent's estimate -> sum of the children's.
-            delta = o_mgv - c_mgv
-            delta *= np.take(forest.intensity, other, axis=0)
-            for c in range(3):
-                estimate[:, c] += np.bincount(c_pt, weights=delta[:, c], minlength=n_points)
-            # New frontier: the two children of every refined node, in point order.
-            f_pt = np.repeat(c_pt, 2)
-            f_node = np.empty(2 * c_pt.size, np.int32)
-            f_node[0::2], f_node[1::2] = shared, other
-            f_mgv = np.empty((2 * c_pt.size, 3), np.float32)
-            f_mgv[0::2], f_mgv[1::2] = c_mgv, o_mgv
-            f_vis = np.repeat(c_vis, 2)  # children of a proven node are visible too
-            in_frontier = np.bincount(f_pt, minlength=n_points).astype(np.int32)
-            # A child's bound is at most its parent's times the intensity
-            # ratio; only children that this cannot settle are bounded exactly.
-            # (Not below a proven node: its error is upper - lower bound.)
-            f_err = np.repeat(c_err, 2) * np.take(forest.parent_ratio, f_node)
-            f_err[np.take(forest.leaf, f_node)] = 0
-            exact = np.flatnonzero((f_err > np.take(threshold, f_pt)) | f_vis)
+            # Estimate update: parent's estimate -> sum of the children's
+            # (the shared child has the parent's M*G*V).
+            delta = o_mgv - parent[:, _MGV]
+            estimate += np.bincount(c_pt, weights=_rowdot(delta, np.take(tables.ilum, ch[:, 1], axis=0)),
+                                    minlength=n_points)
+            refined = np.bincount(c_pt, minlength=n_points).astype(np.int32)
+            cut_size += refined
+            np.multiply(refined, 2, out=in_frontier)
+            # New frontier: the two children of every refined node, in point
+            # order. (Written child by child: 1-D strided loops.)
+            w = want.size
+            front = np.empty((w, 2, _REC), np.float32)
+            front_i = front.view(np.int32)
+            ch_f = ch.view(np.float32)
+            settled = np.empty((w, 2), bool)
+            for j in range(2):
+                rec, rec_i = front[:, j], front_i[:, j]
+                rec_i[:, _PT] = c_pt
+                rec_i[:, _NODE] = ch[:, j]
+                rec[:, _MGV] = parent[:, _MGV] if j == 0 else o_mgv
+                rec_i[:, _VIS] = parent_i[:, _VIS]
+                rec_i[:, 7] = 0
+                # A child's bound is at most its parent's times the intensity
+                # ratio (0 at leaves); only children that this cannot settle
+                # are bounded exactly. (Not below a proven node: its error is
+                # upper - lower bound.) (inf * 0 = nan at a leaf: bounded
+                # exactly, to 0.)
+                err = np.multiply(ch_f[:, 2 + j], parent[:, _ERR], out=rec[:, _ERR])
+                np.less_equal(err, c_thr, out=settled[:, j])
+            if c_vis is not None:
+                settled &= ~c_vis[:, None]
+            exact = np.flatnonzero(~settled.reshape(-1))
+            front = front.reshape(2 * w, _REC)
+            front_i = front.view(np.int32)
+            f_pt, f_node, f_err = front_i[:, _PT], front_i[:, _NODE], front[:, _ERR]
         if exact.size:
             f_err[exact] = _error_bounds(forest, points, np.take(f_pt, exact), np.take(f_node, exact), timer)
         if point_cell is not None:
             apply_invisibility(f_err, visibility, point_cell[f_pt], f_node)
-        if full_visibility is not None and f_vis.any():
-            with timer("shaft_culling"):
-                v = np.flatnonzero(f_vis)
-                f_err[v] = np.maximum(f_err[v] - full_visibility.lower_errors(forest, points, f_pt[v],
-                                                                              f_node[v]), 0)
+        if full_visibility is not None:
+            f_vis = front_i[:, _VIS] != 0
+            if f_vis.any():
+                with timer("shaft_culling"):
+                    v = np.flatnonzero(f_vis)
+                    f_err[v] = np.maximum(f_err[v] - full_visibility.lower_errors(forest, points, f_pt[v],
+                                                                                  f_node[v]), 0)
 
     with timer("shading"):
         # Final radiance from the final cut: sum of M*G*V * I over its nodes.

@@ -275,6 +275,146 @@ def spot_factor(cos_axis: np.ndarray, cos_half: np.ndarray, blend: np.ndarray) -
     return spot
 
 
+def _rows4(a: np.ndarray) -> np.ndarray:
+    """(N,3) float32 -> (N,4) float32 with a zero 4th column: numpy's np.take
+    moves 16-byte rows with one fixed-size copy (~2x faster than 12-byte
+    rows)."""
+    out = np.zeros((a.shape[0], 4), np.float32)
+    out[:, :3] = a
+    return out
+
+
+def _light_rows4(lights, name: str) -> np.ndarray:
+    """The (N,4) padded copy of a light array, cached on the lights object
+    (rebuilt when the attribute is replaced; not for a dict of arrays)."""
+    arr = _light_array(lights, name)
+    if isinstance(lights, dict):
+        return _rows4(arr)
+    cache = lights.__dict__.setdefault("_rows4_cache", {}) if hasattr(lights, "__dict__") else {}
+    hit = cache.get(name)
+    if hit is None or hit[0] is not arr:
+        hit = cache[name] = (arr, _rows4(np.asarray(arr, np.float32)))
+    return hit[1]
+
+
+def _point_tables(points: ShadingPoints):
+    """Per-point tables for eval_mg (cached on the batch): geo (P,8) float32
+    [position, shading normal, glossy flag, 0]; diffuse (P,4) rho_d / pi;
+    glossy (P,8) [mirror direction, exponent, rho_s, 0]."""
+    key = (points.position, points.normal, points.diffuse, points.specular, points.exponent)
+    cached = getattr(points, "_mg_tables", None)
+    if cached is None or any(a is not b for a, b in zip(cached[0], key)):
+        n = points.position.shape[0]
+        geo = np.zeros((n, 8), np.float32)
+        geo[:, 0:3] = points.position
+        geo[:, 3:6] = points.normal
+        geo[:, 6] = points.glossy
+        diffuse = _rows4(points.diffuse * INV_PI)
+        glossy = None
+        if points.glossy.any():
+            glossy = np.zeros((n, 8), np.float32)
+            glossy[:, 0:3] = points.mirror
+            glossy[:, 3] = points.exponent
+            glossy[:, 4:7] = points.specular
+        cached = (key, geo, diffuse, glossy)
+        points._mg_tables = cached
+    return cached[1:]
+
+
+def _eval_mg_local(kind, points, point_idx, lights, light_idx):
+    """eval_mg for omni and oriented lights (see eval_mg), column by column
+    on contiguous (R,) float32 arrays after three row gathers."""
+    geo_t, diff_t, glossy_t = _point_tables(points)
+    lp = np.take(_light_rows4(lights, f"{kind}_position"), light_idx, axis=0)
+    geo = geo_t if point_idx is None else np.take(geo_t, point_idx, axis=0)
+    # v = p_l - x, formed in float32 exactly like the boxes of bounds.py
+    wx = np.subtract(lp[:, 0], geo[:, 0])
+    wy = np.subtract(lp[:, 1], geo[:, 1])
+    wz = np.subtract(lp[:, 2], geo[:, 2])
+    d2 = wx * wx
+    t = wy * wy
+    d2 += t
+    np.multiply(wz, wz, out=t)
+    d2 += t
+    dist = np.sqrt(d2)
+    # G = .../d^2; a light exactly at x gets G = 0 (its direction is undefined)
+    inv_d = np.divide(1, dist, out=np.zeros_like(dist), where=dist > 0)
+    wx *= inv_d
+    wy *= inv_d
+    wz *= inv_d
+    g = np.multiply(inv_d, inv_d, out=inv_d)
+    if kind == "omni":
+        all_cos_half = _light_array(lights, "omni_spot_cos_half")
+        # (no spot light at all: skip the per-pair gather)
+        if bool((all_cos_half >= -1).any()):
+            cos_half = np.take(all_cos_half, light_idx)
+            s = np.flatnonzero(cos_half >= -1)
+            if s.size:
+                ls = np.take(light_idx, s)
+                axis = take(_light_array(lights, "omni_spot_axis"), ls)
+                cos_axis = np.take(wx, s) * axis[:, 0]
+                cos_axis += np.take(wy, s) * axis[:, 1]
+                cos_axis += np.take(wz, s) * axis[:, 2]
+                np.negative(cos_axis, out=cos_axis)
+                blend = take(_light_array(lights, "omni_spot_blend"), ls)
+                g[s] *= spot_factor(cos_axis, np.take(cos_half, s), blend)
+    else:
+        # emitter cosine max(0, dot(n_l, -wi))
+        n_l = np.take(_light_rows4(lights, "oriented_normal"), light_idx, axis=0)
+        cos_l = n_l[:, 0] * wx
+        np.multiply(n_l[:, 1], wy, out=t)
+        cos_l += t
+        np.multiply(n_l[:, 2], wz, out=t)
+        cos_l += t
+        np.negative(cos_l, out=cos_l)
+        np.maximum(cos_l, 0, out=cos_l)
+        g *= cos_l
+    # receiver cosine max(0, dot(n_s, wi))
+    cos_i = geo[:, 3] * wx
+    np.multiply(geo[:, 4], wy, out=t)
+    cos_i += t
+    np.multiply(geo[:, 5], wz, out=t)
+    cos_i += t
+    np.maximum(cos_i, 0, out=cos_i)
+    # M * G in eval_mg's order of operations (the bounds' float32 margins
+    # are proved for it): (rho_d / pi [+ lobe]) * cos_i * G
+    r = wx.shape[0]
+    dp = diff_t if point_idx is None else np.take(diff_t, point_idx, axis=0)
+    mg = np.empty((r, 3), np.float32)
+    for c in range(3):
+        np.multiply(dp[:, c], cos_i, out=mg[:, c])
+    if glossy_t is not None:
+        gl = np.flatnonzero(geo[:, 6])
+        if gl.size:
+            # normalised Phong lobe rho_s (n+2)/(2 pi) max(0, dot(r, wi))^n;
+            # the cosine is clamped to [0, 1] so float rounding of two unit
+            # vectors cannot exceed 1 (raised to n = 10^4 that would matter).
+            gp = np.take(glossy_t, gl if point_idx is None else np.take(point_idx, gl), axis=0)
+            cos_r = gp[:, 0] * np.take(wx, gl)
+            cos_r += gp[:, 1] * np.take(wy, gl)
+            cos_r += gp[:, 2] * np.take(wz, gl)
+            np.clip(cos_r, 0, 1, out=cos_r)
+            n = np.ascontiguousarray(gp[:, 3])
+            lobe = powf(cos_r, n)
+            n += 2
+            n *= INV_2PI
+            lobe *= n
+            m = np.take(dp, gl, axis=0)
+            cos_g = np.take(cos_i, gl)
+            for c in range(3):
+                col = m[:, c]
+                col += gp[:, 4 + c] * lobe
+                col *= cos_g
+            mg[gl] = m[:, :3]
+    for c in range(3):
+        mg[:, c] *= g
+    wi = np.empty((r, 3), np.float32)
+    wi[:, 0] = wx
+    wi[:, 1] = wy
+    wi[:, 2] = wz
+    return mg, wi, dist
+
+
 def eval_mg(kind: str, points: ShadingPoints, point_idx, lights, light_idx):
     """Unshadowed M*G of light ``light_idx[k]`` at point ``point_idx[k]``.
 
@@ -296,6 +436,8 @@ def eval_mg(kind: str, points: ShadingPoints, point_idx, lights, light_idx):
         return mg, wi, dist
     if kind not in ("omni", "oriented"):
         raise ValueError(f"eval_mg: unknown light kind {kind!r}")
+    if light_idx.shape[0] and light_idx.ndim == 1 and np.issubdtype(light_idx.dtype, np.integer):
+        return _eval_mg_local(kind, points, point_idx, lights, light_idx)
 
     # v = p_l - x, formed in float32 exactly like the boxes of bounds.py
     wi = take(_light_array(lights, f"{kind}_position"), light_idx)

@@ -40,16 +40,25 @@ def shadowed_mg(kind, points, pt, light, scene, tracer, offset_scale, timer, kno
         lit = mg[:, 0] + mg[:, 1] + mg[:, 2] > 0
         if known_visible is not None:
             lit &= ~known_visible
-        lit = np.flatnonzero(lit)
-    if lit.size == 0:
+        all_lit = bool(lit.all())
+        if not all_lit:
+            lit = np.flatnonzero(lit)
+    if not all_lit and lit.size == 0:
         return np.zeros_like(mg), pt[:0]
-    pl = np.take(pt, lit)
     with timer("cut_selection"):
         # Start above the surface along the (viewer-side) geometric normal.
+        if all_lit:  # (most batches: no subset to gather)
+            pl, direction, tfar = pt, wi, dist - np.float32(2 * offset_scale)
+        else:
+            pl = np.take(pt, lit)
+            direction = np.take(wi, lit, axis=0)
+            tfar = np.take(dist, lit)
+            tfar -= np.float32(2 * offset_scale)
         origin = np.take(_ray_origins(points, offset_scale), pl, axis=0)
-        tfar = np.take(dist, lit) - np.float32(2 * offset_scale)
-        tfar[~np.isfinite(tfar)] = np.float32(1e30)
+        if kind == "directional":
+            tfar[~np.isfinite(tfar)] = np.float32(1e30)
     with timer("shadow_rays"):
-        blocked = tracer.occluded(origin, np.take(wi, lit, axis=0), tfar, threads=1)
-    mg[lit[blocked]] = 0
+        blocked = tracer.occluded(origin, direction, tfar, threads=1)
+    blocked = np.flatnonzero(blocked)
+    mg[blocked if all_lit else np.take(lit, blocked)] = 0
     return mg, pl
