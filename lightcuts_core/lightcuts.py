@@ -145,6 +145,7 @@ class CutResult:
 # float32), error bound (float32), proven visible (int32 0/1), unused.
 _PT, _NODE, _MGV, _ERR, _VIS = 0, 1, slice(2, 5), 5, 6
 _REC = 8
+_BLOCK = 4096  # records written per block (2 x 4096 x 32 bytes: in L2)
 
 
 def _records(pt, node, mgv, err):
@@ -187,20 +188,22 @@ class _ParkedCuts:
                                           np.maximum.reduceat(rec[:, _ERR], run_start))
 
     def arrays(self):
-        """All parked entries as one set of arrays (pt, node, mgv, err)
-        (views of one record array)."""
+        """All parked entries as one set of contiguous arrays (pt, node, mgv,
+        err): pt and node as intp (the final sums index with them)."""
         if not self._chunks:
-            z = np.zeros(0, np.int32)
+            z = np.zeros(0, np.intp)
             return z, z, np.zeros((0, 3), np.float32), np.zeros(0, np.float32)
-        rec = self._chunks[0] if len(self._chunks) == 1 else np.concatenate(self._chunks)
+        chunks = self._chunks
         if self._dead:
-            rec = np.take(rec, np.flatnonzero(rec[:, _ERR] != -np.inf), axis=0)
+            chunks = [c if not (c[:, _ERR] == -np.inf).any() else
+                      np.take(c, np.flatnonzero(c[:, _ERR] != -np.inf), axis=0) for c in chunks]
             self._dead = 0
-        self._chunks = [rec]
-        rec_i = rec.view(np.int32)
-        # (contiguous copies: the final sums read them several times)
-        return (rec_i[:, _PT].astype(np.intp), rec_i[:, _NODE].astype(np.intp),
-                np.ascontiguousarray(rec[:, _MGV]), np.ascontiguousarray(rec[:, _ERR]))
+        self._chunks = chunks
+        ints = [c.view(np.int32) for c in chunks]
+        return (np.concatenate([c[:, _PT] for c in ints], dtype=np.intp),
+                np.concatenate([c[:, _NODE] for c in ints], dtype=np.intp),
+                np.concatenate([c[:, _MGV] for c in chunks]),
+                np.concatenate([c[:, _ERR] for c in chunks]))
 
     def pull(self, threshold: np.ndarray) -> np.ndarray:
         """Remove and return, sorted by point, the records whose error bound
@@ -519,26 +522,31 @@ def refine_cuts(points, forest: LightForest, scene, tracer, error: float = 0.02,
             cut_size += refined
             np.multiply(refined, 2, out=in_frontier)
             # New frontier: the two children of every refined node, in point
-            # order. (Written child by child: 1-D strided loops.)
+            # order. Written column by column (1-D strided loops) in blocks
+            # of _BLOCK parents, so that a block of records stays in cache
+            # while its columns are filled.
             w = want.size
             front = np.empty((w, 2, _REC), np.float32)
-            front_i = front.view(np.int32)
-            ch_f = ch.view(np.float32)
             settled = np.empty((w, 2), bool)
-            for j in range(2):
-                rec, rec_i = front[:, j], front_i[:, j]
-                rec_i[:, _PT] = c_pt
-                rec_i[:, _NODE] = ch[:, j]
-                rec[:, _MGV] = parent[:, _MGV] if j == 0 else o_mgv
-                rec_i[:, _VIS] = parent_i[:, _VIS]
-                rec_i[:, 7] = 0
-                # A child's bound is at most its parent's times the intensity
-                # ratio (0 at leaves); only children that this cannot settle
-                # are bounded exactly. (Not below a proven node: its error is
-                # upper - lower bound.) (inf * 0 = nan at a leaf: bounded
-                # exactly, to 0.)
-                err = np.multiply(ch_f[:, 2 + j], parent[:, _ERR], out=rec[:, _ERR])
-                np.less_equal(err, c_thr, out=settled[:, j])
+            ch_f = ch.view(np.float32)
+            for a in range(0, w, _BLOCK):
+                b = min(a + _BLOCK, w)
+                blk, blk_i = front[a:b], front[a:b].view(np.int32)
+                par, par_i = parent[a:b], parent_i[a:b]
+                for j in range(2):
+                    rec, rec_i = blk[:, j], blk_i[:, j]
+                    rec_i[:, _PT] = c_pt[a:b]
+                    rec_i[:, _NODE] = ch[a:b, j]
+                    rec[:, _MGV] = par[:, _MGV] if j == 0 else o_mgv[a:b]
+                    rec_i[:, _VIS] = par_i[:, _VIS]
+                    rec_i[:, 7] = 0
+                    # A child's bound is at most its parent's times the
+                    # intensity ratio (0 at leaves); only children that this
+                    # cannot settle are bounded exactly. (Not below a proven
+                    # node: its error is upper - lower bound.) (inf * 0 = nan
+                    # at a leaf: bounded exactly, to 0.)
+                    err = np.multiply(ch_f[a:b, 2 + j], par[:, _ERR], out=rec[:, _ERR])
+                    np.less_equal(err, c_thr[a:b], out=settled[a:b, j])
             if c_vis is not None:
                 settled &= ~c_vis[:, None]
             exact = np.flatnonzero(~settled.reshape(-1))
@@ -573,12 +581,11 @@ def refine_cuts(points, forest: LightForest, scene, tracer, error: float = 0.02,
 def _limit_to_budget(want, f_pt, f_err, budget, n_points):
     """Where a point wants more refinements than its budget allows, keep only
     its `budget` largest errors (the greedy order of Walter 2005)."""
-    cand = np.flatnonzero(want)
-    n_want = np.bincount(f_pt[cand], minlength=n_points)
+    n_want = np.bincount(f_pt, weights=want, minlength=n_points)
     over = n_want > budget
-    if not over[f_pt[cand]].any():
+    if not over.any():
         return want
-    sel = cand[over[f_pt[cand]]]
+    sel = np.flatnonzero(want & np.take(over, f_pt))
     # Sort the over-budget candidates by (point, -error); keep rank < budget.
     order = np.lexsort((-f_err[sel], f_pt[sel]))
     sel = sel[order]
