@@ -170,6 +170,7 @@ class _ParkedCuts:
 
     def __init__(self, n_points: int):
         self._chunks: list[np.ndarray] = []
+        self._runs: list[tuple] = []  # per chunk: its points' runs (point, start, length)
         self._dead = 0
         self.live = np.zeros(n_points, np.int32)
         self.max_err = np.full(n_points, -1.0, np.float32)
@@ -179,11 +180,13 @@ class _ParkedCuts:
         """Append records (E, _REC); their points must be sorted."""
         if rec.shape[0] == 0:
             return
-        self._chunks.append(rec)
         pt = rec.view(np.int32)[:, _PT]
         run_start = np.flatnonzero(np.r_[True, pt[1:] != pt[:-1]])
         run_pt = pt[run_start]
-        self.live[run_pt] += np.diff(np.r_[run_start, pt.size]).astype(np.int32)
+        run_len = np.diff(np.r_[run_start, pt.size])
+        self._chunks.append(rec)
+        self._runs.append((run_pt, run_start, run_len))
+        self.live[run_pt] += run_len.astype(np.int32)
         self.max_err[run_pt] = np.maximum(self.max_err[run_pt],
                                           np.maximum.reduceat(rec[:, _ERR], run_start))
 
@@ -197,8 +200,6 @@ class _ParkedCuts:
         if self._dead:
             chunks = [c if not (c[:, _ERR] == -np.inf).any() else
                       np.take(c, np.flatnonzero(c[:, _ERR] != -np.inf), axis=0) for c in chunks]
-            self._dead = 0
-        self._chunks = chunks
         ints = [c.view(np.int32) for c in chunks]
         return (np.concatenate([c[:, _PT] for c in ints], dtype=np.intp),
                 np.concatenate([c[:, _NODE] for c in ints], dtype=np.intp),
@@ -208,13 +209,21 @@ class _ParkedCuts:
     def pull(self, threshold: np.ndarray) -> np.ndarray:
         """Remove and return, sorted by point, the records whose error bound
         exceeds threshold[pt] (points whose estimate dropped since)."""
+        # Only the runs of points whose max_err exceeds the threshold can
+        # hold such records.
+        need = self.max_err > threshold
         out_recs = []
-        for rec in self._chunks:
-            err = rec[:, _ERR]
-            out = np.flatnonzero(err > np.take(threshold, rec.view(np.int32)[:, _PT]))
+        for rec, (run_pt, run_start, run_len) in zip(self._chunks, self._runs):
+            r = np.flatnonzero(np.take(need, run_pt))
+            if r.size == 0:
+                continue
+            starts, lens = run_start[r], run_len[r]
+            idx = np.repeat(starts - np.cumsum(lens) + lens, lens) + np.arange(int(lens.sum()))
+            err = np.take(rec[:, _ERR], idx)
+            out = idx[err > np.take(threshold, np.take(rec.view(np.int32)[:, _PT], idx))]
             if out.size:
                 out_recs.append(np.take(rec, out, axis=0))
-                err[out] = -np.inf
+                rec[out, _ERR] = -np.inf
                 self._dead += out.size
         out = np.concatenate(out_recs) if out_recs else np.zeros((0, _REC), np.float32)
         o_pt = out.view(np.int32)[:, _PT]
@@ -526,7 +535,7 @@ def refine_cuts(points, forest: LightForest, scene, tracer, error: float = 0.02,
             # of _BLOCK parents, so that a block of records stays in cache
             # while its columns are filled.
             w = want.size
-            front = np.empty((w, 2, _REC), np.float32)
+            front = np.zeros((w, 2, _REC), np.float32)  # (zero pages: vis and pad need no write)
             settled = np.empty((w, 2), bool)
             ch_f = ch.view(np.float32)
             for a in range(0, w, _BLOCK):
@@ -538,8 +547,8 @@ def refine_cuts(points, forest: LightForest, scene, tracer, error: float = 0.02,
                     rec_i[:, _PT] = c_pt[a:b]
                     rec_i[:, _NODE] = ch[a:b, j]
                     rec[:, _MGV] = par[:, _MGV] if j == 0 else o_mgv[a:b]
-                    rec_i[:, _VIS] = par_i[:, _VIS]
-                    rec_i[:, 7] = 0
+                    if c_vis is not None:
+                        rec_i[:, _VIS] = par_i[:, _VIS]
                     # A child's bound is at most its parent's times the
                     # intensity ratio (0 at leaves); only children that this
                     # cannot settle are bounded exactly. (Not below a proven
