@@ -321,11 +321,12 @@ def _point_tables(points: ShadingPoints):
     return cached[1:]
 
 
-def _eval_mg_local(kind, points, point_idx, lights, light_idx):
-    """eval_mg for omni and oriented lights (see eval_mg), column by column
-    on contiguous (R,) float32 arrays after three row gathers."""
+def _eval_mg_omni(points, point_idx, lights, light_idx):
+    """eval_mg for omni lights (see eval_mg) in the same float32 operations,
+    column by column on contiguous (R,) arrays after 16- and 32-byte row
+    gathers (numpy moves those with one fixed-size copy)."""
     geo_t, diff_t, glossy_t = _point_tables(points)
-    lp = np.take(_light_rows4(lights, f"{kind}_position"), light_idx, axis=0)
+    lp = np.take(_light_rows4(lights, "omni_position"), light_idx, axis=0)
     geo = geo_t if point_idx is None else np.take(geo_t, point_idx, axis=0)
     # v = p_l - x, formed in float32 exactly like the boxes of bounds.py
     wx = np.subtract(lp[:, 0], geo[:, 0])
@@ -343,32 +344,20 @@ def _eval_mg_local(kind, points, point_idx, lights, light_idx):
     wy *= inv_d
     wz *= inv_d
     g = np.multiply(inv_d, inv_d, out=inv_d)
-    if kind == "omni":
-        all_cos_half = _light_array(lights, "omni_spot_cos_half")
-        # (no spot light at all: skip the per-pair gather)
-        if bool((all_cos_half >= -1).any()):
-            cos_half = np.take(all_cos_half, light_idx)
-            s = np.flatnonzero(cos_half >= -1)
-            if s.size:
-                ls = np.take(light_idx, s)
-                axis = take(_light_array(lights, "omni_spot_axis"), ls)
-                cos_axis = np.take(wx, s) * axis[:, 0]
-                cos_axis += np.take(wy, s) * axis[:, 1]
-                cos_axis += np.take(wz, s) * axis[:, 2]
-                np.negative(cos_axis, out=cos_axis)
-                blend = take(_light_array(lights, "omni_spot_blend"), ls)
-                g[s] *= spot_factor(cos_axis, np.take(cos_half, s), blend)
-    else:
-        # emitter cosine max(0, dot(n_l, -wi))
-        n_l = np.take(_light_rows4(lights, "oriented_normal"), light_idx, axis=0)
-        cos_l = n_l[:, 0] * wx
-        np.multiply(n_l[:, 1], wy, out=t)
-        cos_l += t
-        np.multiply(n_l[:, 2], wz, out=t)
-        cos_l += t
-        np.negative(cos_l, out=cos_l)
-        np.maximum(cos_l, 0, out=cos_l)
-        g *= cos_l
+    all_cos_half = _light_array(lights, "omni_spot_cos_half")
+    # (no spot light at all: skip the per-pair gather)
+    if bool((all_cos_half >= -1).any()):
+        cos_half = np.take(all_cos_half, light_idx)
+        s = np.flatnonzero(cos_half >= -1)
+        if s.size:
+            ls = np.take(light_idx, s)
+            axis = take(_light_array(lights, "omni_spot_axis"), ls)
+            cos_axis = np.take(wx, s) * axis[:, 0]
+            cos_axis += np.take(wy, s) * axis[:, 1]
+            cos_axis += np.take(wz, s) * axis[:, 2]
+            np.negative(cos_axis, out=cos_axis)
+            blend = take(_light_array(lights, "omni_spot_blend"), ls)
+            g[s] *= spot_factor(cos_axis, np.take(cos_half, s), blend)
     # receiver cosine max(0, dot(n_s, wi))
     cos_i = geo[:, 3] * wx
     np.multiply(geo[:, 4], wy, out=t)
@@ -436,8 +425,9 @@ def eval_mg(kind: str, points: ShadingPoints, point_idx, lights, light_idx):
         return mg, wi, dist
     if kind not in ("omni", "oriented"):
         raise ValueError(f"eval_mg: unknown light kind {kind!r}")
-    if light_idx.shape[0] and light_idx.ndim == 1 and np.issubdtype(light_idx.dtype, np.integer):
-        return _eval_mg_local(kind, points, point_idx, lights, light_idx)
+    if kind == "omni" and light_idx.ndim == 1 and light_idx.shape[0] and np.issubdtype(light_idx.dtype, np.integer):
+        # (oriented lights take the general path below)
+        return _eval_mg_omni(points, point_idx, lights, light_idx)
 
     # v = p_l - x, formed in float32 exactly like the boxes of bounds.py
     wi = take(_light_array(lights, f"{kind}_position"), light_idx)
