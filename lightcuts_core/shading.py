@@ -321,11 +321,36 @@ def _point_tables(points: ShadingPoints):
     return cached[1:]
 
 
+EVAL_CHUNK = 16384  # pairs per block of _eval_mg_omni (its temporaries stay in cache)
+
+
 def _eval_mg_omni(points, point_idx, lights, light_idx):
     """eval_mg for omni lights (see eval_mg) in the same float32 operations,
-    column by column on contiguous (R,) arrays after 16- and 32-byte row
-    gathers (numpy moves those with one fixed-size copy)."""
+    column by column on contiguous arrays after 16- and 32-byte row gathers
+    (numpy moves those with one fixed-size copy), in blocks of EVAL_CHUNK
+    pairs."""
+    r = light_idx.shape[0]
+    if point_idx is not None:
+        point_idx = np.asarray(point_idx)
+    mg = np.empty((r, 3), np.float32)
+    wi = np.empty((r, 3), np.float32)
+    dist = np.empty(r, np.float32)
+    for a in range(0, r, EVAL_CHUNK):
+        b = min(a + EVAL_CHUNK, r)
+        pidx = slice(a, b) if point_idx is None else point_idx[a:b]
+        _eval_mg_omni_block(points, pidx, lights, light_idx[a:b], mg[a:b], wi[a:b], dist[a:b])
+    return mg, wi, dist
+
+
+def _eval_mg_omni_block(points, point_idx, lights, light_idx, mg, wi, dist):
+    """One block of _eval_mg_omni; point_idx an index array or a slice;
+    writes mg (r,3), wi (r,3), dist (r,)."""
     geo_t, diff_t, glossy_t = _point_tables(points)
+    if isinstance(point_idx, slice):
+        sl, point_idx = point_idx, None
+        geo_t, diff_t = geo_t[sl], diff_t[sl]
+        if glossy_t is not None:
+            glossy_t = glossy_t[sl]
     lp = np.take(_light_rows4(lights, "omni_position"), light_idx, axis=0)
     geo = geo_t if point_idx is None else np.take(geo_t, point_idx, axis=0)
     # v = p_l - x, formed in float32 exactly like the boxes of bounds.py
@@ -337,7 +362,7 @@ def _eval_mg_omni(points, point_idx, lights, light_idx):
     d2 += t
     np.multiply(wz, wz, out=t)
     d2 += t
-    dist = np.sqrt(d2)
+    np.sqrt(d2, out=dist)
     # G = .../d^2; a light exactly at x gets G = 0 (its direction is undefined)
     inv_d = np.divide(1, dist, out=np.zeros_like(dist), where=dist > 0)
     wx *= inv_d
@@ -367,9 +392,7 @@ def _eval_mg_omni(points, point_idx, lights, light_idx):
     np.maximum(cos_i, 0, out=cos_i)
     # M * G in eval_mg's order of operations (the bounds' float32 margins
     # are proved for it): (rho_d / pi [+ lobe]) * cos_i * G
-    r = wx.shape[0]
     dp = diff_t if point_idx is None else np.take(diff_t, point_idx, axis=0)
-    mg = np.empty((r, 3), np.float32)
     for c in range(3):
         np.multiply(dp[:, c], cos_i, out=mg[:, c])
     if glossy_t is not None:
@@ -397,11 +420,9 @@ def _eval_mg_omni(points, point_idx, lights, light_idx):
             mg[gl] = m[:, :3]
     for c in range(3):
         mg[:, c] *= g
-    wi = np.empty((r, 3), np.float32)
     wi[:, 0] = wx
     wi[:, 1] = wy
     wi[:, 2] = wz
-    return mg, wi, dist
 
 
 def eval_mg(kind: str, points: ShadingPoints, point_idx, lights, light_idx):
