@@ -161,16 +161,20 @@ def _records(pt, node, mgv, err):
 
 class _ParkedCuts:
     """The cut nodes that met the error criterion when last checked, as
-    chunks of records (see _records) appended once per round.
+    chunks appended once per round. park() takes frontier records (see
+    _records) and keeps their columns as contiguous arrays (pt int32, node
+    int32, mgv (E,3), err), split while the records are still in cache, so
+    that arrays() at the end is a plain concatenation.
 
     live (P,) counts each point's parked nodes; max_err (P,) their largest
     error bound, so a point whose threshold dropped below it is known
-    without a scan. pull() does not rewrite the store: it marks the pulled
-    entries dead (error -inf) and arrays() drops them once at the end."""
+    without a scan. pull() does not rewrite the store: it reads only the
+    runs of the points concerned and marks the pulled entries dead (error
+    -inf, mgv 0); arrays() leaves them as zero entries."""
 
     def __init__(self, n_points: int):
-        self._chunks: list[np.ndarray] = []
-        self._runs: list[tuple] = []  # per chunk: its points' runs (point, start, length)
+        self._chunks: list[tuple] = []  # (pt, node, mgv, err)
+        self._runs: list[tuple] = []    # per chunk: its points' runs (point, start, length)
         self._dead = 0
         self.live = np.zeros(n_points, np.int32)
         self.max_err = np.full(n_points, -1.0, np.float32)
@@ -180,58 +184,69 @@ class _ParkedCuts:
         """Append records (E, _REC); their points must be sorted."""
         if rec.shape[0] == 0:
             return
-        pt = rec.view(np.int32)[:, _PT]
+        rec_i = rec.view(np.int32)
+        pt = np.ascontiguousarray(rec_i[:, _PT])
+        mgv = np.empty((rec.shape[0], 3), np.float32)
+        for c in range(3):
+            mgv[:, c] = rec[:, 2 + c]
+        err = np.ascontiguousarray(rec[:, _ERR])
+        self._chunks.append((pt, np.ascontiguousarray(rec_i[:, _NODE]), mgv, err))
         run_start = np.flatnonzero(np.r_[True, pt[1:] != pt[:-1]])
         run_pt = pt[run_start]
         run_len = np.diff(np.r_[run_start, pt.size])
-        self._chunks.append(rec)
         self._runs.append((run_pt, run_start, run_len))
         self.live[run_pt] += run_len.astype(np.int32)
-        self.max_err[run_pt] = np.maximum(self.max_err[run_pt],
-                                          np.maximum.reduceat(rec[:, _ERR], run_start))
+        self.max_err[run_pt] = np.maximum(self.max_err[run_pt], np.maximum.reduceat(err, run_start))
 
     def arrays(self):
-        """All parked entries as one set of contiguous arrays (pt, node, mgv,
-        err): pt and node as intp (the final sums index with them)."""
+        """All parked entries as one set of arrays (pt, node, mgv, err).
+        Entries pulled since they were parked stay in place with mgv 0 and
+        err 0 (they add nothing to any sum over the cut)."""
         if not self._chunks:
-            z = np.zeros(0, np.intp)
+            z = np.zeros(0, np.int32)
             return z, z, np.zeros((0, 3), np.float32), np.zeros(0, np.float32)
-        chunks = self._chunks
         if self._dead:
-            chunks = [c if not (c[:, _ERR] == -np.inf).any() else
-                      np.take(c, np.flatnonzero(c[:, _ERR] != -np.inf), axis=0) for c in chunks]
-        ints = [c.view(np.int32) for c in chunks]
-        return (np.concatenate([c[:, _PT] for c in ints], dtype=np.intp),
-                np.concatenate([c[:, _NODE] for c in ints], dtype=np.intp),
-                np.concatenate([c[:, _MGV] for c in chunks]),
-                np.concatenate([c[:, _ERR] for c in chunks]))
+            for c in self._chunks:
+                np.maximum(c[3], 0, out=c[3])  # dead: -inf -> 0
+            self._dead = 0
+        if len(self._chunks) > 1:
+            self._chunks = [tuple(np.concatenate(parts) for parts in zip(*self._chunks))]
+            self._runs = [None]  # (no pull after arrays())
+        return self._chunks[0]
 
     def pull(self, threshold: np.ndarray) -> np.ndarray:
-        """Remove and return, sorted by point, the records whose error bound
-        exceeds threshold[pt] (points whose estimate dropped since)."""
+        """Remove and return, sorted by point, as frontier records, the
+        entries whose error bound exceeds threshold[pt] (points whose
+        estimate dropped since)."""
         # Only the runs of points whose max_err exceeds the threshold can
-        # hold such records.
+        # hold such entries.
         need = self.max_err > threshold
-        out_recs = []
-        for rec, (run_pt, run_start, run_len) in zip(self._chunks, self._runs):
+        outs = []
+        for (pt, node, mgv, err), (run_pt, run_start, run_len) in zip(self._chunks, self._runs):
             r = np.flatnonzero(np.take(need, run_pt))
             if r.size == 0:
                 continue
             starts, lens = run_start[r], run_len[r]
             idx = np.repeat(starts - np.cumsum(lens) + lens, lens) + np.arange(int(lens.sum()))
-            err = np.take(rec[:, _ERR], idx)
-            out = idx[err > np.take(threshold, np.take(rec.view(np.int32)[:, _PT], idx))]
+            out = idx[np.take(err, idx) > np.take(threshold, np.take(pt, idx))]
             if out.size:
-                out_recs.append(np.take(rec, out, axis=0))
-                rec[out, _ERR] = -np.inf
+                outs.append((np.take(pt, out), np.take(node, out), np.take(mgv, out, axis=0),
+                             np.take(err, out)))
+                err[out] = -np.inf
+                mgv[out] = 0
                 self._dead += out.size
-        out = np.concatenate(out_recs) if out_recs else np.zeros((0, _REC), np.float32)
-        o_pt = out.view(np.int32)[:, _PT]
+        if outs:
+            o_pt, o_node, o_mgv, o_err = (np.concatenate(parts) for parts in zip(*outs))
+        else:
+            o_pt = o_node = np.zeros(0, np.int32)
+            o_mgv, o_err = np.zeros((0, 3), np.float32), np.zeros(0, np.float32)
         self.live -= np.bincount(o_pt, minlength=self.n_points).astype(np.int32)
         # What stays parked is <= threshold: an upper bound of max_err (exact
         # enough: a later recheck at a lower threshold scans again).
         np.minimum(self.max_err, threshold, out=self.max_err)
-        return np.take(out, np.argsort(o_pt, kind="stable"), axis=0)
+        order = np.argsort(o_pt, kind="stable")
+        return _records(np.take(o_pt, order), np.take(o_node, order), np.take(o_mgv, order, axis=0),
+                        np.take(o_err, order))
 
 
 class _RefineTables:
