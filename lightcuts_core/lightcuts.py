@@ -578,7 +578,8 @@ def refine_cuts(points, forest: LightForest, scene, tracer, error: float = 0.02,
             front_i = front.view(np.int32)
             f_pt, f_node, f_err = front_i[:, _PT], front_i[:, _NODE], front[:, _ERR]
         if exact.size:
-            f_err[exact] = _error_bounds(forest, points, np.take(f_pt, exact), np.take(f_node, exact), timer)
+            # (fancy indexing: np.take would first copy the strided columns whole)
+            f_err[exact] = _error_bounds(forest, points, f_pt[exact], f_node[exact], timer)
         if point_cell is not None:
             apply_invisibility(f_err, visibility, point_cell[f_pt], f_node)
         if full_visibility is not None:
