@@ -617,7 +617,7 @@ def refine_cuts(points, forest: LightForest, scene, tracer, error: float = 0.02,
                 # An occluded representative (M*G*V = 0 while lb > 0) has a
                 # blocked shadow ray inside the shaft: not empty, no test.
                 useful = ((lb > 0) & (f_err[cand] - lb <= threshold[f_pt[cand]])
-                          & (f_mgv[cand] > 0).any(axis=1))
+                          & (np.take(front[:, _MGV], cand, axis=0) > 0).any(axis=1))
                 test, lb = cand[useful], lb[useful]
                 if test.size:
                     empty = full_visibility.prove(forest, points, f_pt[test], f_node[test])
