@@ -453,20 +453,21 @@ def _error_chunk(kind, points, pt, table, nodes, any_glossy, out, min_d2=0.0):
 
 
 def error_bound(kind: str, points: ShadingPoints, point_idx, table: NodeTable, node_idx,
-                min_d2: float = 0.0) -> np.ndarray:
+                min_d2: float = 0.0, diffuse_only: bool = False) -> np.ndarray:
     """Error bound (R,) float32 of R (point, node) pairs of one light kind:
     ``luminance(upper_bound_mg(...) * node_intensity)`` with the node arrays
     from ``table`` (NodeTable over the node space of node_idx), up to float32
     rounding; inf where upper_bound_mg is infinite (or nan) in a channel.
 
-    point_idx, node_idx (R,) int. min_d2: as in upper_bound_mg (clamped VPLs)."""
+    point_idx, node_idx (R,) int. min_d2: as in upper_bound_mg (clamped VPLs).
+    diffuse_only: the lights light the diffuse lobe only (VPLs, eval_mg)."""
     if kind not in ("omni", "oriented", "directional"):
         raise ValueError(f"error_bound: unknown light kind {kind!r}")
     point_idx = np.asarray(point_idx)
     node_idx = np.asarray(node_idx)
     n_pairs = node_idx.shape[0]
     out = np.empty(n_pairs, np.float32)
-    any_glossy = bool(points.glossy.any())
+    any_glossy = bool(points.glossy.any()) and not diffuse_only
     for a in range(0, n_pairs, CHUNK):
         b = min(a + CHUNK, n_pairs)
         _error_chunk(kind, points, point_idx[a:b], table, node_idx[a:b], any_glossy, out[a:b], min_d2)

@@ -353,9 +353,10 @@ def _rowdot(a, b):
 
 
 def _bound_codes(forest):
-    """(code, kind, min_d2) of the node codes that need bounds (_error_bounds)."""
-    return [(k, kind, 0.0) for k, kind in enumerate(KINDS)] + [
-        (len(KINDS) + 1, "oriented", forest.vpl_min_d2)]
+    """(code, kind, min_d2, diffuse_only) of the node codes that need bounds
+    (_error_bounds); VPLs: clamped G, the diffuse lobe only (shading.eval_mg)."""
+    return [(k, kind, 0.0, False) for k, kind in enumerate(KINDS)] + [
+        (len(KINDS) + 1, "oriented", forest.vpl_min_d2, True)]
 
 
 def _error_bounds(forest, points, pt, nodes, timer):
@@ -376,16 +377,16 @@ def _error_bounds(forest, points, pt, nodes, timer):
         codes = np.take(code, nodes)
         counts = np.bincount(codes, minlength=len(KINDS) + 2)
         err = None
-        for k, kind, min_d2 in _bound_codes(forest):
+        for k, kind, min_d2, diffuse in _bound_codes(forest):
             if counts[k] == 0:
                 continue
             if counts[k] == nodes.size:
-                return _bounds.error_bound(kind, points, pt, table, nodes, min_d2)
+                return _bounds.error_bound(kind, points, pt, table, nodes, min_d2, diffuse)
             if err is None:
                 err = np.zeros(pt.size, np.float32)
             sel = np.flatnonzero(codes == k)
             err[sel] = _bounds.error_bound(kind, points, np.take(pt, sel), table, np.take(nodes, sel),
-                                           min_d2)
+                                           min_d2, diffuse)
         return err if err is not None else np.zeros(pt.size, np.float32)
 
 

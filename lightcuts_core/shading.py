@@ -217,6 +217,18 @@ def _light_array(lights, name: str) -> np.ndarray:
     return getattr(lights, name)
 
 
+def vpl_rows(lights, light_idx):
+    """Indices (V,) of the rows of oriented ``light_idx`` that are VPLs
+    (Scene.n_vpl), or None when there are none."""
+    get = lights.get if isinstance(lights, dict) else lambda k, d: getattr(lights, k, d)
+    n_vpl = int(get("n_vpl", 0))
+    if n_vpl <= 0:
+        return None
+    start = _light_array(lights, "oriented_position").shape[0] - n_vpl
+    v = np.flatnonzero(light_idx >= start)
+    return v if v.size else None
+
+
 def vpl_clamp(lights):
     """(first VPL index among the oriented lights, 1 / d_min^2) when the
     lights hold clamped VPLs (Scene.n_vpl > 0, Scene.vpl_clamp > 0), else None."""
@@ -228,11 +240,12 @@ def vpl_clamp(lights):
     return start, np.float32(1.0 / (d_min * d_min))
 
 
-def material_term(points: ShadingPoints, point_idx, wi: np.ndarray) -> np.ndarray:
+def material_term(points: ShadingPoints, point_idx, wi: np.ndarray, diffuse_only: bool = False) -> np.ndarray:
     """M = f(wi, wo) * max(0, dot(n, wi)) for R pairs -> (R,3) float32.
 
     point_idx (R,) int index into points (None: the R points themselves);
-    wi (R,3) unit direction towards the light.
+    wi (R,3) unit direction towards the light. diffuse_only: f = rho_d / pi
+    (how VPLs light a surface, eval_mg).
     """
     # receiver cosine max(0, dot(n_s, wi))
     cos_i = _dot(take(points.normal, point_idx), wi)
@@ -240,7 +253,7 @@ def material_term(points: ShadingPoints, point_idx, wi: np.ndarray) -> np.ndarra
     # diffuse: rho_d / pi
     m = take(points.diffuse, point_idx) * INV_PI
     glossy = take(points.glossy, point_idx)
-    if glossy.any():
+    if glossy.any() and not diffuse_only:
         # normalised Phong lobe rho_s (n+2)/(2 pi) max(0, dot(r, wi))^n; the
         # cosine is clamped to [0, 1] so float rounding of two unit vectors
         # cannot exceed 1 (raised to n = 10^4 that would matter).
@@ -489,15 +502,21 @@ def eval_mg(kind: str, points: ShadingPoints, point_idx, lights, light_idx):
         cos_l = _dot(n_l, wi)
         np.negative(cos_l, out=cos_l)
         np.maximum(cos_l, 0, out=cos_l)
+        v = vpl_rows(lights, light_idx)
         clamp = vpl_clamp(lights)
-        if clamp is not None:
+        if v is not None and clamp is not None:
             # VPLs (Walter et al. 2005, sec. 6): G = cos / max(d^2, d_min^2),
             # i.e. 1/d^2 clamped to 1/d_min^2 (the removed energy is measured
             # by instant_radiosity.clamped_energy_fraction).
-            start, inv_dmin2 = clamp
-            v = np.flatnonzero(light_idx >= start)
-            if v.size:
-                g[v] = np.minimum(np.take(g, v), inv_dmin2)
+            g[v] = np.minimum(np.take(g, v), clamp[1])
         g *= cos_l
+        mg = material_term(points, point_idx, wi)
+        if v is not None and points.glossy.any():
+            # VPLs light the diffuse lobe only: a glossy lobe (up to n = 10^4)
+            # turns each VPL into a visible spike (Keller 1997; the diffuse
+            # interreflection is what VPLs stand for, instant_radiosity.py).
+            pv = v if point_idx is None else np.take(point_idx, v)
+            mg[v] = material_term(points, pv, np.take(wi, v, axis=0), diffuse_only=True)
+        return scale_rows(mg, g), wi, dist
     mg = material_term(points, point_idx, wi)
     return scale_rows(mg, g), wi, dist

@@ -127,6 +127,41 @@ def test_eval_mg_clamps_only_the_vpls():
     assert dist[0] == pytest.approx(0.01, rel=1e-3)
 
 
+def test_vpls_light_the_diffuse_lobe_only():
+    """A mirror-like receiver (rho_d 0.2, rho_s 0.8, n = 10^4) facing a VPL
+    along its mirror direction: the VPL gives rho_d / pi * G, a direct
+    oriented light at the same place the full lobe."""
+    scene = testscenes.cornell_box(4, 8, 6)
+    n = scene.n_oriented
+    vpls = VPLs(position=np.float32([[1.0, 1.0, 1.5]]), normal=np.float32([[0, 0, -1]]),
+                intensity=np.ones((1, 3), np.float32), bounce=np.ones(1, np.int8), emitted_power=np.zeros(3))
+    direct = dataclasses.replace(scene, oriented_position=np.float32([[1.0, 1.0, 1.5]]).repeat(n, 0),
+                                 oriented_normal=np.float32([[0, 0, -1]]).repeat(n, 0))
+    lights = with_vpls(direct, vpls, 0.01)
+    z = np.float32([[0, 0, 1]])
+    points = ShadingPoints(np.float32([[1.0, 1.0, 1.0]]), z, z, z, np.float32([[0.2, 0.2, 0.2]]),
+                           np.float32([[0.8, 0.8, 0.8]]), np.float32([1e4]))
+    mg, _, _ = eval_mg("oriented", points, np.zeros(2, int), lights, np.array([0, n]))
+    g = 1 / 0.5 ** 2
+    np.testing.assert_allclose(mg[1], 0.2 / np.pi * g, rtol=1e-5)
+    assert mg[0, 0] > 100 * mg[1, 0]  # the glossy lobe of a direct light
+
+
+def test_error_zero_equals_the_reference_with_glossy_receivers():
+    """The benchmark room's glossy table lit by VPLs: bounds (diffuse lobe
+    only for VPL nodes) and shading agree, error 0 = the exact reference."""
+    scene = testscenes.room_with_point_lights(200, 32, 24)
+    renderer = Renderer(scene)
+    gi = dict(indirect=True, vpl_count=1024, visibility_grid=False)
+    exact = renderer.render(RenderSettings(error=0.0, max_cut=10 ** 7, **gi))
+    ref = renderer.render(RenderSettings(reference=True, **gi))
+    np.testing.assert_allclose(exact.radiance, ref.radiance, rtol=1e-5, atol=1e-6 * ref.radiance.max())
+    lc = renderer.render(RenderSettings(error=0.02, **gi))
+    y, yr = lc.radiance @ LUMINANCE, ref.radiance @ LUMINANCE
+    hit = lc.alpha > 0
+    assert np.all(np.abs(y - yr)[hit] <= lc.error_bound[hit] * y[hit] * (1 + 1e-3) + 1e-6 * yr.max())
+
+
 def test_bounds_hold_for_the_clamped_g():
     """upper_bound_mg(min_d2) >= the clamped M*G of VPLs in and near the box,
     also with the shading point inside the box (finite there)."""
