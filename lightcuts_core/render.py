@@ -25,8 +25,11 @@ PHASES = ("bvh_build", "tree_build", "vpl_generation", "preprocess", "camera_ray
           "shaft_culling", "shadow_rays", "shading")
 
 # Shading points at which the energy removed by the VPL clamp is measured
-# (every VPL, every shadow ray; instant_radiosity.clamped_energy_fraction).
-CLAMP_PROBE_POINTS = 64
+# (every VPL, every shadow ray; instant_radiosity.clamped_energy_fraction):
+# up to CLAMP_PROBE_POINTS spread evenly over the image, fewer when that
+# would exceed CLAMP_PROBE_PAIRS (point, VPL) pairs, at least 32.
+CLAMP_PROBE_POINTS = 256
+CLAMP_PROBE_PAIRS = 1 << 23
 
 
 @dataclasses.dataclass
@@ -268,11 +271,13 @@ class Renderer:
 
     def _clamped_energy(self, setup: LightSetup, points) -> float:
         """Fraction of the VPLs' light that the clamp removes, measured at
-        CLAMP_PROBE_POINTS shading points of this view (every VPL, every
-        shadow ray, diffuse part)."""
+        up to CLAMP_PROBE_POINTS shading points of this view (every VPL,
+        every shadow ray, diffuse part)."""
         from .instant_radiosity import clamped_energy_fraction
         n = points.position.shape[0]
-        probe = np.random.default_rng(self.seed).choice(n, min(n, CLAMP_PROBE_POINTS), replace=False)
+        k = min(n, CLAMP_PROBE_POINTS, max(32, CLAMP_PROBE_PAIRS // max(len(setup.vpls), 1)))
+        # evenly spaced in tile order: spread over the whole image
+        probe = np.unique(np.linspace(0, n - 1, k).round().astype(np.int64))
         return clamped_energy_fraction(points.position[probe], points.geo_normal[probe],
                                        points.diffuse[probe], setup.vpls, self.tracer,
                                        setup.scene.vpl_clamp, offset=self.offset_scale)
