@@ -151,6 +151,9 @@ def _principled(reader: _Reader, node):
         reader.value(node, "Emission Strength", 0.0), 0.0)
     if transmission > 0:
         reader.problems.append("transmission is not supported (treated as absorbed)")
+    alpha = node.inputs.get("Alpha")
+    if alpha is not None and (alpha.is_linked or alpha.default_value < 1):
+        reader.problems.append("'Alpha' below 1 (transparency) is not supported (rendered opaque)")
     for key in ("Coat Weight", "Sheen Weight", "Subsurface Weight"):
         sock = node.inputs.get(key)
         if sock is not None and (sock.is_linked or sock.default_value > 0):

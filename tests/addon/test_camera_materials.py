@@ -147,3 +147,15 @@ def test_textured_roughness_warns(addon):
     mat.node_tree.links.new(noise.outputs["Fac"], node.inputs["Roughness"])
     info, warnings = convert_material(mat)
     assert any("'Rough'" in w and "Roughness" in w for w in warnings), warnings
+
+
+def test_transparent_alpha_warns_and_renders_opaque(addon):
+    """conference.blend's glass has Alpha 0.1: exported opaque, with a
+    warning naming the material."""
+    from lightcuts_addon.export.materials import convert_material
+    mat, _ = principled("Glass", **{"Alpha": 0.1, "Base Color": (0.5, 0.5, 0.5, 1.0)})
+    info, warnings = convert_material(mat)
+    assert any("'Glass'" in w and "Alpha" in w and "opaque" in w for w in warnings), warnings
+    assert info.diffuse.max() > 0
+    opaque, _ = principled("Opaque", **{"Alpha": 1.0})
+    assert convert_material(opaque)[1] == []
