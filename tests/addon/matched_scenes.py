@@ -90,11 +90,12 @@ def _light(scene, name, kind, location, energy, target=None, colour=(1, 1, 1), *
     return ob
 
 
-def _base_scene():
+def _empty_black_scene(width, height):
+    """Factory-empty bpy state: one scene at width x height, a black world."""
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
-    scene.render.resolution_x = WIDTH
-    scene.render.resolution_y = HEIGHT
+    scene.render.resolution_x = int(width)
+    scene.render.resolution_y = int(height)
     scene.render.resolution_percentage = 100
     scene.render.film_transparent = False
     world = bpy.data.worlds.new("World")
@@ -105,6 +106,11 @@ def _base_scene():
     bg = next(n for n in world.node_tree.nodes if n.bl_idname == "ShaderNodeBackground")
     bg.inputs["Color"].default_value = (0, 0, 0, 1)
     bg.inputs["Strength"].default_value = 0.0
+    return scene
+
+
+def _base_scene():
+    scene = _empty_black_scene(WIDTH, HEIGHT)
 
     floor = _diffuse_material("Floor", FLOOR_COLOUR)
     box_a = _diffuse_material("BoxA", BOX_A_COLOUR)
@@ -248,20 +254,7 @@ def _closed_box(lo, hi, inward=False):
 def build_cornell(width=CORNELL_WIDTH, height=CORNELL_HEIGHT):
     """A fresh bpy state holding the Cornell room (Diffuse BSDF roughness 0,
     black world, the area light invisible to the camera)."""
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    scene = bpy.context.scene
-    scene.render.resolution_x = int(width)
-    scene.render.resolution_y = int(height)
-    scene.render.resolution_percentage = 100
-    scene.render.film_transparent = False
-    world = bpy.data.worlds.new("World")
-    scene.world = world
-    world.color = (0, 0, 0)
-    if world.node_tree is None:
-        world.use_nodes = True
-    bg = next(n for n in world.node_tree.nodes if n.bl_idname == "ShaderNodeBackground")
-    bg.inputs["Color"].default_value = (0, 0, 0, 1)
-    bg.inputs["Strength"].default_value = 0.0
+    scene = _empty_black_scene(width, height)
 
     mats = {name: _diffuse_material(f"Cornell_{name}", colour) for name, colour in CORNELL_MATERIALS.items()}
     # the shell: one mesh, faces towards the inside; slots white, red, green
