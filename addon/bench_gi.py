@@ -48,34 +48,13 @@ import time
 import bpy
 import numpy as np
 
+from .cycles_reference import cycles_settings, read_rgb, write_rgb
+
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 HERE = os.path.dirname(os.path.abspath(__file__))
 DEFAULT_BLEND = os.path.normpath(os.path.join(HERE, "..", "blend_scenes", "conference.blend"))
 DEFAULT_CACHE = os.path.join(tempfile.gettempdir(), "lightcuts_bench_gi")
 CREDITS = "Conference room: Anat Grynberg and Greg Ward, Lawrence Berkeley Laboratory, 1991"
-
-
-def read_rgb(path):
-    import OpenImageIO as oiio
-    buf = oiio.ImageBuf(path)
-    px = buf.get_pixels(oiio.FLOAT)
-    if px is None:
-        raise RuntimeError(f"{path}: {buf.geterror()}")
-    return np.asarray(px, np.float64)[..., :3]
-
-
-def write_rgb(path, rgb, attributes=None):
-    import OpenImageIO as oiio
-    h, w, _ = rgb.shape
-    spec = oiio.ImageSpec(w, h, 3, oiio.FLOAT)
-    spec.attribute("compression", "zip")
-    for key, value in (attributes or {}).items():
-        spec.attribute(key, value)
-    out = oiio.ImageOutput.create(path)
-    if out is None or not out.open(path, spec):
-        raise RuntimeError(f"{path}: {oiio.geterror()}")
-    out.write_image(np.ascontiguousarray(rgb, np.float32))
-    out.close()
 
 
 def mean_rel_err(img, ref):
@@ -128,35 +107,9 @@ def open_scene(blend, scale, diffuse=False):
     return scene
 
 
-def cycles_with_bounces(scene, samples, seed, bounces=4, threads=2):
-    """Cycles: diffuse interreflection only (diffuse = max bounces), pixel
-    centres, no denoising / adaptive sampling / clamping, CPU, fixed seed."""
-    scene.render.engine = "CYCLES"
-    c = scene.cycles
-    c.device = "CPU"
-    c.samples = int(samples)
-    c.use_adaptive_sampling = False
-    c.use_denoising = False
-    c.seed = int(seed)
-    c.use_animated_seed = False
-    c.max_bounces = int(bounces)
-    c.diffuse_bounces = int(bounces)
-    c.glossy_bounces = 0
-    c.transmission_bounces = 0
-    c.volume_bounces = 0
-    c.transparent_max_bounces = 0
-    c.sample_clamp_direct = 0.0
-    c.sample_clamp_indirect = 0.0
-    c.pixel_filter_type = "GAUSSIAN"
-    c.filter_width = 0.01
-    scene.render.use_persistent_data = False
-    scene.render.threads_mode = "FIXED"
-    scene.render.threads = int(threads)
-
-
 def render_cycles(args, samples, seed, tmp):
     scene = open_scene(args.blend, args.scale, args.diffuse)
-    cycles_with_bounces(scene, samples, seed, args.bounces, args.threads)
+    cycles_settings(scene, samples, seed, args.threads, diffuse_bounces=args.bounces)
     scene.render.filepath = os.path.join(tmp, f"cycles_{samples}_{seed}.exr")
     t0, c0 = time.perf_counter(), time.process_time()
     bpy.ops.render.render(write_still=True)

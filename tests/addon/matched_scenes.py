@@ -22,6 +22,8 @@ import math
 import bpy
 from mathutils import Vector
 
+from lightcuts_addon.cycles_reference import cycles_settings as _cycles_settings
+
 KINDS = ("point", "spot", "area", "sun", "world")
 WIDTH, HEIGHT = 64, 48
 
@@ -192,32 +194,7 @@ def build_scene(kind: str):
 def cycles_settings(scene, samples: int, seed: int = 1, threads: int = 2):
     """Direct light only, pixel-centre sampling (Gaussian 0.01 px), no
     denoising / adaptive sampling / persistent data, CPU, fixed seed."""
-    scene.render.engine = "CYCLES"
-    c = scene.cycles
-    c.device = "CPU"
-    c.samples = int(samples)
-    c.use_adaptive_sampling = False
-    c.use_denoising = False
-    c.seed = int(seed)
-    c.use_animated_seed = False
-    c.max_bounces = 0
-    c.diffuse_bounces = 0
-    c.glossy_bounces = 0
-    c.transmission_bounces = 0
-    c.volume_bounces = 0
-    c.transparent_max_bounces = 0
-    c.pixel_filter_type = "GAUSSIAN"
-    c.filter_width = 0.01
-    c.sample_clamp_direct = 0.0
-    c.sample_clamp_indirect = 0.0
-    scene.render.use_persistent_data = False
-    scene.render.threads_mode = "FIXED"
-    scene.render.threads = threads
-    scene.view_settings.view_transform = "Standard"
-    scene.view_settings.exposure = 0.0
-    scene.view_settings.gamma = 1.0
-    scene.render.image_settings.file_format = "OPEN_EXR"
-    scene.render.image_settings.color_depth = "32"
+    return _cycles_settings(scene, samples, seed, threads)
 
 
 # --------------------------------------------------------------------------
@@ -295,19 +272,6 @@ def build_cornell(width=CORNELL_WIDTH, height=CORNELL_HEIGHT):
 
 def cycles_settings_bounces(scene, samples: int, seed: int = 1, threads: int = 2,
                             diffuse_bounces: int = CORNELL_BOUNCES):
-    """cycles_settings with diffuse interreflection: ``diffuse_bounces``
-    diffuse bounces after the camera hit (max_bounces the same; glossy,
-    transmission, volume 0), no clamping, caustics and the glossy filter as
-    Blender's defaults (they only act on glossy paths: none here)."""
-    cycles_settings(scene, samples, seed, threads)
-    c = scene.cycles
-    c.max_bounces = int(diffuse_bounces)
-    c.diffuse_bounces = int(diffuse_bounces)
-    c.glossy_bounces = 0
-    c.transmission_bounces = 0
-    c.volume_bounces = 0
-    c.sample_clamp_direct = 0.0
-    c.sample_clamp_indirect = 0.0
-    c.blur_glossy = 0.0
-    c.caustics_reflective = True
-    c.caustics_refractive = True
+    """cycles_settings with ``diffuse_bounces`` diffuse bounces after the
+    camera hit (max_bounces the same; glossy, transmission, volume 0)."""
+    return _cycles_settings(scene, samples, seed, threads, diffuse_bounces=diffuse_bounces)

@@ -33,36 +33,15 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, "..", "addon"))
 
 import bpy  # noqa: E402
-import OpenImageIO as oiio  # noqa: E402
 
 import matched_scenes  # noqa: E402
+from lightcuts_addon.cycles_reference import read_rgb, write_rgb  # noqa: E402
 
 # 4,096 (2 x 2,048): per-pixel noise 0.67% rms, 232 s on the shared 2 cores
 CORNELL_SAMPLES = 4096
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 DEFAULT_SAMPLES = {"point": 16384, "spot": 16384, "area": 16384, "sun": 4096, "world": 16384,
                    "cornell": CORNELL_SAMPLES}
-
-
-def read_rgb(path):
-    buf = oiio.ImageBuf(path)
-    px = buf.get_pixels(oiio.FLOAT)
-    if px is None:
-        raise RuntimeError(f"{path}: {buf.geterror()}")
-    return np.asarray(px)[..., :3].astype(np.float64)
-
-
-def write_rgb(path, rgb, attributes=None):
-    h, w, _ = rgb.shape
-    spec = oiio.ImageSpec(w, h, 3, oiio.FLOAT)
-    spec.attribute("compression", "zip")
-    for key, value in (attributes or {}).items():
-        spec.attribute(key, value)
-    out = oiio.ImageOutput.create(path)
-    if out is None or not out.open(path, spec):
-        raise RuntimeError(f"{path}: {oiio.geterror()}")
-    out.write_image(np.ascontiguousarray(rgb, np.float32))
-    out.close()
 
 
 def render_cycles(kind, samples, seed, tmpdir):

@@ -1,0 +1,78 @@
+"""Cycles settings for comparisons against Lightcuts, and RGB EXR files.
+
+The settings of shared/reference/MEASURED.md ("how to compare with Cycles
+fairly"): CPU, a fixed seed, no denoising, adaptive sampling, clamping or
+persistent data, and the Gaussian 0.01 px pixel filter, so each Cycles
+sample lands at the pixel centre like the Lightcuts engine's one sample per
+pixel. Shared by the GI benchmark (bench_gi.py) and the test references
+(tests/addon/matched_scenes.py, tests/data/make_cycles_refs.py).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def cycles_settings(scene, samples: int, seed: int = 1, threads: int = 2, diffuse_bounces: int = 0):
+    """Cycles on ``scene`` with ``diffuse_bounces`` diffuse bounces after the
+    camera hit (0: direct light only; max_bounces the same; glossy,
+    transmission, volume and transparent bounces 0), Standard view transform,
+    32-bit EXR output. With bounces: caustics on and no glossy filter (they
+    act on glossy paths only, and there are none with 0 glossy bounces)."""
+    scene.render.engine = "CYCLES"
+    c = scene.cycles
+    c.device = "CPU"
+    c.samples = int(samples)
+    c.use_adaptive_sampling = False
+    c.use_denoising = False
+    c.seed = int(seed)
+    c.use_animated_seed = False
+    c.max_bounces = int(diffuse_bounces)
+    c.diffuse_bounces = int(diffuse_bounces)
+    c.glossy_bounces = 0
+    c.transmission_bounces = 0
+    c.volume_bounces = 0
+    c.transparent_max_bounces = 0
+    c.pixel_filter_type = "GAUSSIAN"
+    c.filter_width = 0.01
+    c.sample_clamp_direct = 0.0
+    c.sample_clamp_indirect = 0.0
+    if diffuse_bounces:
+        c.blur_glossy = 0.0
+        c.caustics_reflective = True
+        c.caustics_refractive = True
+    scene.render.use_persistent_data = False
+    scene.render.threads_mode = "FIXED"
+    scene.render.threads = int(threads)
+    scene.view_settings.view_transform = "Standard"
+    scene.view_settings.exposure = 0.0
+    scene.view_settings.gamma = 1.0
+    scene.render.image_settings.file_format = "OPEN_EXR"
+    scene.render.image_settings.color_depth = "32"
+    return scene
+
+
+def read_rgb(path) -> np.ndarray:
+    """(H,W,3) float64 RGB of an image file (OpenImageIO)."""
+    import OpenImageIO as oiio
+    buf = oiio.ImageBuf(str(path))
+    px = buf.get_pixels(oiio.FLOAT)
+    if px is None:
+        raise RuntimeError(f"{path}: {buf.geterror()}")
+    return np.asarray(px, np.float64)[..., :3]
+
+
+def write_rgb(path, rgb, attributes=None) -> None:
+    """Write (H,W,3) RGB as a float32 zip-compressed EXR with ``attributes``
+    in its header."""
+    import OpenImageIO as oiio
+    h, w, _ = rgb.shape
+    spec = oiio.ImageSpec(w, h, 3, oiio.FLOAT)
+    spec.attribute("compression", "zip")
+    for key, value in (attributes or {}).items():
+        spec.attribute(key, value)
+    out = oiio.ImageOutput.create(str(path))
+    if out is None or not out.open(str(path), spec):
+        raise RuntimeError(f"{path}: {oiio.geterror()}")
+    out.write_image(np.ascontiguousarray(rgb, np.float32))
+    out.close()
