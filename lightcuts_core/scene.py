@@ -165,7 +165,8 @@ class Scene:
                 bad = np.argwhere(~np.isfinite(arr))[0]
                 raise SceneError(f"{name}: non-finite value (NaN or inf) at index {tuple(int(i) for i in bad)}")
             setattr(self, name, arr)
-        for name, kind in _SCALAR_FIELDS.items():
+        optional = {name: type(default) for name, default in _OPTIONAL_SCALARS.items()}
+        for name, kind in {**_SCALAR_FIELDS, **optional}.items():
             value = getattr(self, name)
             if isinstance(value, np.ndarray):
                 value = value.item()
@@ -177,14 +178,6 @@ class Scene:
                 raise SceneError(f"{name}: non-finite value {value}")
             setattr(self, name, value)
 
-        for name, default in _OPTIONAL_SCALARS.items():
-            value = getattr(self, name)
-            value = value.item() if isinstance(value, np.ndarray) else value
-            try:
-                value = type(default)(value)
-            except (TypeError, ValueError):
-                raise SceneError(f"{name}: expected {type(default).__name__}, got {value!r}") from None
-            setattr(self, name, value)
         if not 0 <= self.n_vpl <= self.n_oriented:
             raise SceneError(f"n_vpl: must lie in [0, {self.n_oriented}] (the oriented lights), got {self.n_vpl}")
         if not (math.isfinite(self.vpl_clamp) and self.vpl_clamp >= 0):

@@ -217,14 +217,26 @@ def _light_array(lights, name: str) -> np.ndarray:
     return getattr(lights, name)
 
 
-def vpl_rows(lights, light_idx):
-    """Indices (V,) of the rows of oriented ``light_idx`` that are VPLs
-    (Scene.n_vpl), or None when there are none."""
-    get = lights.get if isinstance(lights, dict) else lambda k, d: getattr(lights, k, d)
-    n_vpl = int(get("n_vpl", 0))
+def _light_scalar(lights, name: str, default):
+    """A scalar field of the lights (Scene or mapping), ``default`` if absent."""
+    return lights.get(name, default) if isinstance(lights, dict) else getattr(lights, name, default)
+
+
+def _vpl_start(lights):
+    """Index of the first VPL among the oriented lights (Scene.n_vpl), or
+    None when the lights hold no VPLs."""
+    n_vpl = int(_light_scalar(lights, "n_vpl", 0))
     if n_vpl <= 0:
         return None
-    start = _light_array(lights, "oriented_position").shape[0] - n_vpl
+    return _light_array(lights, "oriented_position").shape[0] - n_vpl
+
+
+def vpl_rows(lights, light_idx):
+    """Indices (V,) of the rows of oriented ``light_idx`` that are VPLs, or
+    None when there are none."""
+    start = _vpl_start(lights)
+    if start is None:
+        return None
     v = np.flatnonzero(light_idx >= start)
     return v if v.size else None
 
@@ -232,11 +244,10 @@ def vpl_rows(lights, light_idx):
 def vpl_clamp(lights):
     """(first VPL index among the oriented lights, 1 / d_min^2) when the
     lights hold clamped VPLs (Scene.n_vpl > 0, Scene.vpl_clamp > 0), else None."""
-    get = lights.get if isinstance(lights, dict) else lambda k, d: getattr(lights, k, d)
-    n_vpl, d_min = int(get("n_vpl", 0)), float(get("vpl_clamp", 0.0))
-    if n_vpl <= 0 or d_min <= 0:
+    start = _vpl_start(lights)
+    d_min = float(_light_scalar(lights, "vpl_clamp", 0.0))
+    if start is None or d_min <= 0:
         return None
-    start = _light_array(lights, "oriented_position").shape[0] - n_vpl
     return start, np.float32(1.0 / (d_min * d_min))
 
 
