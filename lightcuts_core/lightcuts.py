@@ -182,19 +182,18 @@ class _ParkedCuts:
     """The cut nodes that met the error criterion when last checked, as
     chunks appended once per round. park() takes frontier records (see
     _records) and keeps their columns as contiguous arrays (pt int32, node
-    int32, mgv (E,3), err), split while the records are still in cache, so
-    that arrays() at the end is a plain concatenation.
+    int32, mgv (E,3), err), split while the records are still in cache, and
+    the chunk's runs of one point, over which totals() sums at the end.
 
     live (P,) counts each point's parked nodes; max_err (P,) their largest
     error bound, so a point whose threshold dropped below it is known
     without a scan. pull() does not rewrite the store: it reads only the
     runs of the points concerned and marks the pulled entries dead (error
-    -inf, mgv 0); arrays() leaves them as zero entries."""
+    -inf, mgv 0); totals() counts them as zero."""
 
     def __init__(self, n_points: int):
         self._chunks: list[tuple] = []  # (pt, node, mgv, err)
         self._runs: list[tuple] = []    # per chunk: its points' runs (point, start, length)
-        self._dead = 0
         self.live = np.zeros(n_points, np.int32)
         self.max_err = np.full(n_points, -1.0, np.float32)
         self.n_points = n_points
@@ -217,21 +216,26 @@ class _ParkedCuts:
         self.live[run_pt] += run_len.astype(np.int32)
         self.max_err[run_pt] = np.maximum(self.max_err[run_pt], np.maximum.reduceat(err, run_start))
 
-    def arrays(self):
-        """All parked entries as one set of arrays (pt, node, mgv, err).
-        Entries pulled since they were parked stay in place with mgv 0 and
-        err 0 (they add nothing to any sum over the cut)."""
-        if not self._chunks:
-            z = np.zeros(0, np.int32)
-            return z, z, np.zeros((0, 3), np.float32), np.zeros(0, np.float32)
-        if self._dead:
-            for c in self._chunks:
-                np.maximum(c[3], 0, out=c[3])  # dead: -inf -> 0
-            self._dead = 0
-        if len(self._chunks) > 1:
-            self._chunks = [tuple(np.concatenate(parts) for parts in zip(*self._chunks))]
-            self._runs = [None]  # (no pull after arrays())
-        return self._chunks[0]
+    def totals(self, intensity, group=None):
+        """Sums over each point's parked entries: radiance (P,3) float64 =
+        sum of M*G*V * I_node, error bound (P,) float64 and, with group (K,)
+        int8 (GROUPS index per node), the part of radiance from group-1
+        (indirect) nodes, else None. Each chunk is summed over its runs of
+        one point (np.add.reduceat, float32 within a run of one round) and
+        the runs added per point (a point has one run per chunk). Pulled
+        entries add nothing (mgv 0, err -inf taken as 0)."""
+        n = self.n_points
+        radiance = np.zeros((n, 3))
+        err_sum = np.zeros(n)
+        indirect = np.zeros((n, 3)) if group is not None else None
+        for (pt, node, mgv, err), (run_pt, run_start, _) in zip(self._chunks, self._runs):
+            contrib = mgv * np.take(intensity, node, axis=0)
+            radiance[run_pt] += np.add.reduceat(contrib, run_start, axis=0)
+            err_sum[run_pt] += np.add.reduceat(np.maximum(err, 0), run_start)
+            if indirect is not None:
+                contrib *= (np.take(group, node) == 1)[:, None]
+                indirect[run_pt] += np.add.reduceat(contrib, run_start, axis=0)
+        return radiance, err_sum, indirect
 
     def pull(self, threshold: np.ndarray) -> np.ndarray:
         """Remove and return, sorted by point, as frontier records, the
@@ -253,7 +257,6 @@ class _ParkedCuts:
                              np.take(err, out)))
                 err[out] = -np.inf
                 mgv[out] = 0
-                self._dead += out.size
         if outs:
             o_pt, o_node, o_mgv, o_err = (np.concatenate(parts) for parts in zip(*outs))
         else:
@@ -706,12 +709,8 @@ def refine_cuts(points, forest: LightForest, scene, tracer, error: float = 0.02,
 
     with timer("shading"):
         # Final radiance from the final cut: sum of M*G*V * I over its nodes.
-        pt, node, mgv, err = parked.arrays()
-        contrib = mgv * forest.intensity[node]
-        radiance = np.stack([np.bincount(pt, weights=contrib[:, c], minlength=n_points)
-                             for c in range(3)], axis=1)
-        err_sum = np.bincount(pt, weights=err, minlength=n_points)
-        indirect = group_radiance(forest, pt, node, contrib, n_points)
+        radiance, err_sum, indirect = parked.totals(forest.intensity,
+                                                    forest.group if forest.has_indirect else None)
     if full_visibility is not None:
         timings["shafts_tested"] = float(full_visibility.shafts_tested)
         timings["shafts_empty"] = float(full_visibility.shafts_empty)
@@ -730,16 +729,26 @@ def group_radiance(forest, pt, node, contrib, n_points, group: int = 1):
 
 def _limit_to_budget(want, f_pt, f_err, budget, n_points):
     """Where a point wants more refinements than its budget allows, keep only
-    its `budget` largest errors (the greedy order of Walter 2005)."""
-    n_want = np.bincount(f_pt, weights=want, minlength=n_points)
-    over = n_want > budget
-    if not over.any():
+    its `budget` largest errors (the greedy order of Walter 2005).
+    f_pt (E,) sorted; f_err (E,) float32 >= 0 (or inf)."""
+    # Only points whose frontier could exceed the budget are counted.
+    maybe = np.bincount(f_pt, minlength=n_points) > budget
+    cand = np.flatnonzero(want & np.take(maybe, f_pt))
+    if cand.size == 0:
         return want
-    sel = np.flatnonzero(want & np.take(over, f_pt))
-    # Sort the over-budget candidates by (point, -error); keep rank < budget.
-    order = np.lexsort((-f_err[sel], f_pt[sel]))
-    sel = sel[order]
-    p = f_pt[sel]
+    over = np.bincount(np.take(f_pt, cand), minlength=n_points) > budget
+    sel = cand[np.take(over, np.take(f_pt, cand))]
+    if sel.size == 0:
+        return want
+    # Sort the over-budget candidates by (point, -error) with one stable sort
+    # of an int64 key: point in the high word, and in the low word the
+    # error's float32 bits reversed (non-negative floats order as their
+    # bits), so equal keys are equal (point, error) pairs; keep rank < budget.
+    p = np.take(f_pt, sel)
+    bits = np.take(f_err, sel).view(np.int32).astype(np.int64)
+    key = (p.astype(np.int64) << 32) | (np.int64(0x7FFFFFFF) - bits)
+    order = np.argsort(key, kind="stable")
+    sel, p = sel[order], p[order]
     run_start = np.flatnonzero(np.r_[True, p[1:] != p[:-1]])
     run_len = np.diff(np.r_[run_start, p.size])
     rank = np.arange(p.size) - np.repeat(run_start, run_len)

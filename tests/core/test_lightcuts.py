@@ -126,6 +126,33 @@ def test_cut_statistics_are_consistent():
     assert np.all(result.alpha[~hit] == 0)
 
 
+def test_budget_keeps_each_points_largest_errors():
+    """Near max_cut only a point's `budget` largest errors are refined (the
+    greedy order of Walter 2005), checked against a per-point sort."""
+    from lightcuts_core.lightcuts import _limit_to_budget
+    rng = np.random.default_rng(3)
+    for trial in range(60):
+        n_points, n = int(rng.integers(1, 30)), int(rng.integers(1, 800))
+        pt = rng.integers(0, n_points, n).astype(np.int32)
+        if trial % 2:
+            pt.sort()  # (the frontier is sorted by point; block cuts' groups are not)
+        err = rng.random(n).astype(np.float32)
+        err[rng.random(n) < 0.1] = np.inf
+        err[rng.random(n) < 0.1] = 0.25  # ties
+        want = rng.random(n) < 0.7
+        budget = rng.integers(0, 25, n_points)
+        kept = _limit_to_budget(want, pt, err, budget, n_points)
+        assert not (kept & ~want).any()
+        for p in range(n_points):
+            mine = np.flatnonzero(want & (pt == p))
+            got = np.flatnonzero(kept & (pt == p))
+            assert got.size == min(mine.size, budget[p])
+            if 0 < got.size < mine.size:
+                # every kept error >= every dropped one
+                dropped = np.setdiff1d(mine, got)
+                assert err[got].min() >= err[dropped].max()
+
+
 def test_threads_do_not_change_the_image():
     scene = testscenes.room_with_point_lights(500, 48, 36)
     one = Renderer(scene, threads=1).render(RenderSettings(tile_size=16, threads=1, visibility_grid=False))
