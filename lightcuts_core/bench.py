@@ -2,7 +2,7 @@
 
     python -m lightcuts_core.bench [--sizes 1000 4000 16000 64000]
                                    [--width 640 --height 480]
-                                   [--ref-pixels 4096] [--error 0.02]
+                                   [--ref-pixels 4096] [--error 0.02] [--repeat 1]
 
 For each light count N it renders the deterministic room of
 ``testscenes.room_with_point_lights`` with Lightcuts (whole image), then the
@@ -39,7 +39,8 @@ def pixel_subset(width: int, height: int, count: int, seed: int = 1) -> np.ndarr
     return np.stack([flat % width, flat // width], axis=1)
 
 
-def run(sizes, width, height, ref_pixels, error, max_cut, threads, block_cuts=False, out=sys.stdout):
+def run(sizes, width, height, ref_pixels, error, max_cut, threads, block_cuts=False, out=sys.stdout,
+        repeat=1):
     mode = "coherent block cuts (8x8)" if block_cuts else "plain (a cut per pixel)"
     print(f"# Lightcuts benchmark: room_with_point_lights at {width}x{height}, error {error}, "
           f"max_cut {max_cut}, threads {threads or 'all'}, {mode}", file=out)
@@ -49,15 +50,24 @@ def run(sizes, width, height, ref_pixels, error, max_cut, threads, block_cuts=Fa
     for n in sizes:
         scene = testscenes.room_with_point_lights(n, width, height)
         renderer = Renderer(scene, threads=threads)
-        t0 = time.perf_counter()
-        lc = renderer.render(RenderSettings(error=error, max_cut=max_cut, threads=threads,
-                                            block_cuts=block_cuts, visibility_grid=False))
-        t_lc = time.perf_counter() - t0
         n_pixels = width * height
         subset = None if ref_pixels >= n_pixels else pixel_subset(width, height, ref_pixels)
-        t0 = time.perf_counter()
-        ref = renderer.render(RenderSettings(reference=True, threads=threads), pixels=subset)
-        t_ref_run = time.perf_counter() - t0
+        # Lightcuts and the reference in turn, `repeat` times: on a shared
+        # machine the load changes between runs, so the speed-up of each
+        # pair is reported and the medians are compared.
+        t_lcs, t_refs, works, embrees = [], [], [], []
+        for _ in range(max(repeat, 1)):
+            t0 = time.perf_counter()
+            lc = renderer.render(RenderSettings(error=error, max_cut=max_cut, threads=threads,
+                                                block_cuts=block_cuts, visibility_grid=False))
+            t_lcs.append(time.perf_counter() - t0)
+            s = lc.stats
+            works.append(s["time_cut_selection"] + s["time_shading"] + s["time_shadow_rays"])
+            embrees.append(s["time_shadow_rays"])
+            t0 = time.perf_counter()
+            ref = renderer.render(RenderSettings(reference=True, threads=threads), pixels=subset)
+            t_refs.append(time.perf_counter() - t0)
+        t_lc, t_ref_run = float(np.median(t_lcs)), float(np.median(t_refs))
         if subset is None:
             xs, ys = np.divmod(np.arange(n_pixels), width)[::-1]
             t_ref, scaled = t_ref_run, ""
@@ -69,12 +79,14 @@ def run(sizes, width, height, ref_pixels, error, max_cut, threads, block_cuts=Fa
         lum_ref = ref.radiance[ys, xs] @ LUM
         lit = lum_ref > 1e-3 * np.median(lum_ref[lum_ref > 0])
         rel = np.abs(lum_lc - lum_ref)[lit] / lum_ref[lit]
-        s = lc.stats
-        work = s["time_cut_selection"] + s["time_shading"] + s["time_shadow_rays"]
+        work, embree = float(np.median(works)), float(np.median(embrees))
+        scale = t_ref / t_ref_run
+        pair_speedups = [tr * scale / tl for tl, tr in zip(t_lcs, t_refs)]
         row = dict(n=n, cut_mean=s["cut_mean"], cut_max=s["cut_max"], rays=s["shadow_rays_per_pixel"],
                    t_lc=t_lc, t_ref=t_ref, speedup=t_ref / t_lc, mean=100 * rel.mean(),
                    p99=100 * np.percentile(rel, 99), p999=100 * np.percentile(rel, 99.9),
-                   embree=s["time_shadow_rays"], work=work, stats=s)
+                   embree=embree, work=work, stats=s,
+                   pair_speedups=pair_speedups, works=works, embrees=embrees)
         rows.append(row)
         print(f"N={n:6d} | cut mean {row['cut_mean']:6.1f} max {row['cut_max']:4d} | "
               f"{row['rays']:6.1f} shadow rays/px | lightcuts {t_lc:7.1f} s | ref {t_ref:8.1f} s | "
@@ -85,6 +97,13 @@ def run(sizes, width, height, ref_pixels, error, max_cut, threads, block_cuts=Fa
               f"shading {s['time_shading']:.1f} s, shadow rays (embree) {s['time_shadow_rays']:.1f} s | "
               f"lightcuts work / embree time = {work / max(row['embree'], 1e-9):.1f}x",
               file=out, flush=True)
+        if len(t_lcs) > 1:
+            print(f"         {len(t_lcs)} alternating runs (medians above): lightcuts "
+                  + ", ".join(f"{t:.1f}" for t in t_lcs) + " s; ref "
+                  + ", ".join(f"{t * scale:.1f}" for t in t_refs) + " s; speedup per pair "
+                  + ", ".join(f"{x:.1f}x" for x in pair_speedups) + "; work / embree "
+                  + ", ".join(f"{w / max(e, 1e-9):.1f}x" for w, e in zip(works, embrees)),
+                  file=out, flush=True)
         renderer.close()
     by_n = {r["n"]: r for r in rows}
     checks = []
@@ -114,11 +133,13 @@ def main(argv=None) -> int:
     parser.add_argument("--error", type=float, default=0.02)
     parser.add_argument("--max-cut", type=int, default=1000)
     parser.add_argument("--threads", type=int, default=None)
+    parser.add_argument("--repeat", type=int, default=1,
+                        help="run Lightcuts and the reference in turn this many times (medians)")
     parser.add_argument("--block-cuts", action="store_true",
                         help="coherent block cuts (seed sec. 3.2) instead of a cut per pixel")
     args = parser.parse_args(argv)
     run(args.sizes, args.width, args.height, args.ref_pixels, args.error, args.max_cut, args.threads,
-        block_cuts=args.block_cuts)
+        block_cuts=args.block_cuts, repeat=args.repeat)
     return 0
 
 
