@@ -90,6 +90,7 @@ import time
 
 import numpy as np
 
+from .cancel import check as check_cancel
 from .conversions import concentric_disk
 from .scene import face_normals
 from .shading import LUMINANCE, orthonormal_basis
@@ -344,15 +345,17 @@ def _emit(scene, n: int, rng: np.random.Generator, offset: float):
 # --------------------------------------------------------------------------
 # particle tracing
 # --------------------------------------------------------------------------
-def _trace(scene, tracer, n, bounces, rng, russian_roulette, offset, geo_normals):
+def _trace(scene, tracer, n, bounces, rng, russian_roulette, offset, geo_normals, cancel=None):
     """Trace n particles for ``bounces`` diffuse bounces. Returns the VPL
-    arrays (float64 / int8) and per-batch statistics."""
+    arrays (float64 / int8) and per-batch statistics. cancel: checked before
+    every bounce (cancel.check)."""
     origin, direction, power, per_kind = _emit(scene, n, rng, offset)
     out_pos, out_nrm, out_int, out_bounce = [], [], [], []
     per_bounce = []
     for bounce in range(1, bounces + 1):
         if origin.shape[0] == 0:
             break
+        check_cancel(cancel)
         hits = tracer.intersect(origin.astype(np.float32), direction.astype(np.float32))
         hit = np.flatnonzero((hits.tri >= 0) & np.isfinite(hits.t))
         arriving = power[hit]
@@ -397,7 +400,7 @@ def _trace(scene, tracer, n, bounces, rng, russian_roulette, offset, geo_normals
 
 def generate_vpls(scene, tracer, n_vpls: int, bounces: int = 1, seed: int = 0,
                   russian_roulette: bool = True, max_particles: int | None = None,
-                  pilot_fraction: float = 0.125) -> VPLs:
+                  pilot_fraction: float = 0.125, cancel=None) -> VPLs:
     """Instant radiosity (Keller 1997): about ``n_vpls`` VPLs for the
     indirect light of up to ``bounces`` diffuse bounces of every light of
     ``scene`` (omni and spot, oriented, directional), traced with ``tracer``
@@ -407,6 +410,8 @@ def generate_vpls(scene, tracer, n_vpls: int, bounces: int = 1, seed: int = 0,
     the module docstring); False: every path continues with power rho Phi.
     max_particles: cap on the particles traced (default 64 * n_vpls), for
     scenes where most particles escape.
+    cancel: a callback checked before every bounce of every batch; True
+    raises cancel.Cancelled.
 
     Returns VPLs; ``stats`` holds n_vpls, n_target, n_particles, n_pilot,
     particles_per_kind, per_bounce (list of dicts: rays, hits, vpls and the
@@ -434,7 +439,7 @@ def generate_vpls(scene, tracer, n_vpls: int, bounces: int = 1, seed: int = 0,
 
     n_pilot = int(min(n_vpls, max(math.ceil(pilot_fraction * n_vpls), 256)))
     batches = [(n_pilot, _trace(scene, tracer, n_pilot, bounces, rng, russian_roulette,
-                                offset, geo_normals))]
+                                offset, geo_normals, cancel))]
     got = batches[0][1][0].shape[0]
     per_particle = got / n_pilot
     n_rest = 0
@@ -443,7 +448,7 @@ def generate_vpls(scene, tracer, n_vpls: int, bounces: int = 1, seed: int = 0,
         n_rest = max(0, min(n_rest, max_particles - n_pilot))
         if n_rest > 0:
             batches.append((n_rest, _trace(scene, tracer, n_rest, bounces, rng, russian_roulette,
-                                           offset, geo_normals)))
+                                           offset, geo_normals, cancel)))
     n_total = n_pilot + n_rest
 
     # merge: each batch is unbiased for its own particle count; weight N_b / N

@@ -12,6 +12,7 @@ from typing import Callable
 import numpy as np
 
 from .camera import filter_weights, generate_rays, sample_offsets
+from .cancel import Cancelled
 from .blockcuts import refine_block_cuts
 from .lightcuts import LUM, LightForest, refine_cuts
 from .raytrace import Tracer, default_threads
@@ -219,9 +220,10 @@ class Renderer:
     def visibility(self):
         return self._setups[None].visibility
 
-    def light_setup(self, settings: "RenderSettings") -> LightSetup:
+    def light_setup(self, settings: "RenderSettings", cancel=None) -> LightSetup:
         """The direct lights, or (settings.indirect) the lights plus VPLs
-        traced once per (count, bounces, clamp, seed) and kept."""
+        traced once per (count, bounces, clamp, seed) and kept. cancel:
+        checked while the VPLs are traced (raises cancel.Cancelled)."""
         if not settings.indirect:
             return self._setups[None]
         n_vpl = settings.vpl_count or max(8 * self.scene.n_lights, MIN_AUTO_VPLS)
@@ -231,7 +233,7 @@ class Renderer:
             timer = PhaseTimer(self.timings)
             with timer("vpl_generation"):
                 vpls = generate_vpls(self.scene, self.tracer, n_vpl, bounces=settings.indirect_bounces,
-                                     seed=settings.seed)
+                                     seed=settings.seed, cancel=cancel)
                 clamp = settings.vpl_clamp or clamp_distance(vpls, self.scene)
             with timer("tree_build"):
                 scene = with_vpls(self.scene, vpls, clamp) if len(vpls) else self.scene
@@ -251,8 +253,9 @@ class Renderer:
                 setup.full_visibility = FullVisibility(setup.scene, setup.forest, self.offset_scale, bvh=bvh)
         return setup.full_visibility
 
-    def visibility_grid(self, cache_dir: str | None = None, setup: LightSetup | None = None):
-        """The light setup's VisibilityGrid, loaded from the cache or built once."""
+    def visibility_grid(self, cache_dir: str | None = None, setup: LightSetup | None = None, cancel=None):
+        """The light setup's VisibilityGrid, loaded from the cache or built
+        once. cancel: checked while it is built (raises cancel.Cancelled)."""
         setup = setup or self._setups[None]
         if setup.visibility is None:
             direct = self._setups[None]
@@ -260,13 +263,13 @@ class Renderer:
                 # With VPLs the forest is the direct trees (same node ids)
                 # plus the VPL tree: the direct lights' grid serves it, and
                 # VPL nodes are never marked invisible (visgrid.invisible).
-                setup.visibility = self.visibility_grid(cache_dir, direct)
+                setup.visibility = self.visibility_grid(cache_dir, direct, cancel)
                 return setup.visibility
             from .visgrid import VisibilityGrid
             timer = PhaseTimer(self.timings)
             with timer("preprocess"):
                 setup.visibility = VisibilityGrid.load_or_build(setup.scene, setup.forest, self.tracer,
-                                                                cache_dir=cache_dir)
+                                                                cache_dir=cache_dir, cancel=cancel)
         return setup.visibility
 
     def _clamped_energy(self, setup: LightSetup, points) -> float:
@@ -285,6 +288,20 @@ class Renderer:
     def close(self):
         self.tracer.close()
 
+    def _cancelled_result(self, t_start: float) -> RenderResult:
+        """The result of a render cancelled before its first tile: every
+        image empty (alpha 0), no tile done."""
+        w, h = self.scene.width, self.scene.height
+        zeros = lambda *shape: np.zeros((h, w) + shape, np.float32)  # noqa: E731
+        stats = {"width": w, "height": h, "pixels": 0, "samples": 0, "lights": int(self.scene.n_lights),
+                 "cut_mean": 0.0, "cut_max": 0, "shadow_rays": 0, "shadow_rays_per_pixel": 0.0,
+                 "tiles_done": 0, "tiles": 0, "vpls": 0, "vpl_clamp": 0.0, "vpl_clamped_energy": 0.0}
+        for phase in PHASES:
+            stats[f"time_{phase}"] = float(self.timings.get(phase, 0.0))
+        stats["time_total"] = time.perf_counter() - t_start
+        return RenderResult(zeros(3), zeros(), zeros(), zeros(), zeros(), stats, cancelled=True,
+                            block_size=zeros())
+
     def render(self, settings: RenderSettings | None = None,
                progress: Callable[[float, Tile], None] | None = None,
                cancel: Callable[[], bool] | None = None,
@@ -294,11 +311,16 @@ class Renderer:
         fixed pixel subset."""
         settings = (settings or RenderSettings()).validate()
         t_start = time.perf_counter()
-        setup = self.light_setup(settings)
+        try:
+            # (VPL tracing and the visibility preprocess can take long: Esc
+            # stops them too, with an empty image)
+            setup = self.light_setup(settings, cancel)
+            visibility = None
+            if settings.visibility_grid and not settings.reference:
+                visibility = self.visibility_grid(settings.visibility_cache_dir, setup, cancel)
+        except Cancelled:
+            return self._cancelled_result(t_start)
         scene, forest = setup.scene, setup.forest
-        visibility = None
-        if settings.visibility_grid and not settings.reference:
-            visibility = self.visibility_grid(settings.visibility_cache_dir, setup)
         full_visibility = None
         if settings.lower_bounds and not settings.reference:
             full_visibility = self.lower_bounds(setup)

@@ -91,6 +91,7 @@ import time
 import numpy as np
 
 from . import cache as _cache
+from .cancel import check as check_cancel
 from .shadow import shadow_offset
 
 FORMAT_VERSION = 2          # bump when the build changes its result for the same parameters
@@ -501,8 +502,11 @@ class VisibilityGrid:
 
     # -- build ---------------------------------------------------------------
     @classmethod
-    def build(cls, scene, forest, tracer, **params) -> "VisibilityGrid":
+    def build(cls, scene, forest, tracer, cancel=None, **params) -> "VisibilityGrid":
         """Sampled visibility preprocess (see the module docstring).
+
+        cancel: a callback checked between batches of rays; True raises
+        cancel.Cancelled (nothing is built or cached).
 
         params (defaults in DEFAULT_PARAMS): cell_size (float or (3,)) or
         resolution (nx, ny, nz) or max_cells (cells along the longest axis);
@@ -572,7 +576,7 @@ class VisibilityGrid:
             pairs_traced += q.size
             vis_q, wit_q, n_rays = _test_pairs(tracer, pts_flat, nrms_flat, cell_off, pc[q], pn[q], layout,
                                                extremes, use_ext, target, is_dir, L_node, eps,
-                                               p["chunk_rays"], rng)
+                                               p["chunk_rays"], rng, cancel)
             rays += n_rays
             visible = ~need
             visible[q] = vis_q
@@ -621,7 +625,8 @@ class VisibilityGrid:
         return _cache.content_key(CACHE_TAG, arrays, p)
 
     @classmethod
-    def load_or_build(cls, scene, forest, tracer, cache_dir: str | None = None, **params) -> "VisibilityGrid":
+    def load_or_build(cls, scene, forest, tracer, cache_dir: str | None = None, cancel=None,
+                      **params) -> "VisibilityGrid":
         """The grid from ``cache_dir`` (default ``cache.default_cache_dir()``)
         when an entry with this scene's key exists (``from_cache`` True),
         else built and stored (``from_cache`` False)."""
@@ -637,7 +642,7 @@ class VisibilityGrid:
                 grid.from_cache, grid.key, grid.path = True, key, path
                 grid.stats["load_seconds"] = time.perf_counter() - t0      # key + read
                 return grid
-        grid = cls.build(scene, forest, tracer, **p)
+        grid = cls.build(scene, forest, tracer, cancel=cancel, **p)
         grid.key, grid.path = key, path
         try:
             _cache.save_npz(path, **grid._to_arrays())
@@ -778,7 +783,7 @@ def _deepest_tested(forest, layout, tested_index):
 
 
 def _test_pairs(tracer, pts_flat, nrms_flat, cell_off, cell, node, layout, extremes, use_ext, target, is_dir,
-                L_node, eps, chunk_rays, rng):
+                L_node, eps, chunk_rays, rng, cancel=None):
     """Sampled visibility of pairs cell (P,), node (P,): S_c * L rays each
     (S_c = cell_off[c+1] - cell_off[c] points of the cell, L = L_node[node]
     lights of the node), in rounds of 1, 2, 4, ... rays per still-undecided pair; a pair is
@@ -804,6 +809,7 @@ def _test_pairs(tracer, pts_flat, nrms_flat, cell_off, cell, node, layout, extre
         chunk = (cum - width) // chunk_rays                         # chunk of each pair's first ray
         edges = np.flatnonzero(np.r_[True, chunk[1:] != chunk[:-1], True])
         for a, b in zip(edges[:-1], edges[1:]):
+            check_cancel(cancel)
             q, w = undecided[a:b], width[a:b]
             r_pair = np.repeat(q, w)
             m = np.arange(r_pair.size) - np.repeat(np.cumsum(w) - w - m0, w)

@@ -17,6 +17,9 @@ def test_cancel_then_render_again(empty_scene, monkeypatch):
     scene.camera.rotation_euler = (0.6, 0, 0)  # looking down: every tile sees the floor
     scene.lightcuts.tile_size = 8  # 6 x 5 = 30 tiles
     scene.lightcuts.threads = 2
+    # (no preprocess: its own cancel checks would stop the render before
+    # the tiles; test_cancel_during_vpl_tracing covers the set-up phases)
+    scene.lightcuts.use_visibility_grid = False
     calls = []
 
     def test_break(self):
@@ -45,3 +48,26 @@ def test_cancel_then_render_again(empty_scene, monkeypatch):
     assert np.count_nonzero(full.alpha) > np.count_nonzero(result.alpha)
     done = result.alpha > 0  # the partial image is the finished tiles of the full one
     np.testing.assert_allclose(result.radiance[done], full.radiance[done], rtol=1e-5)
+
+
+def test_cancel_during_vpl_tracing(empty_scene, monkeypatch):
+    """Esc while the VPLs are traced (before any tile) stops the render
+    there: no error, an empty image, the status says cancelled."""
+    from lightcuts_addon import engine
+    scene = empty_scene
+    basic_scene(scene)
+    scene.lightcuts.use_indirect = True
+    scene.lightcuts.use_visibility_grid = False  # (a cached grid would not check)
+    calls = []
+
+    def test_break(self):
+        calls.append(1)
+        return len(calls) > 1  # after the export check: the first check in VPL tracing
+
+    monkeypatch.setattr(engine.LightcutsRenderEngine, "cancel_requested", test_break)
+    record = render_lightcuts(scene)
+    assert record["error"] is None, record["reports"]
+    assert record["cancelled"] and record["result"].cancelled
+    assert record["result"].stats["tiles_done"] == 0
+    assert not record["result"].alpha.any()
+    assert len(calls) == 2

@@ -178,6 +178,37 @@ def test_cancel_keeps_the_partial_image():
     assert not full.cancelled and full.stats["tiles_done"] == full.stats["tiles"]
 
 
+@pytest.mark.parametrize("phase", ["vpl_generation", "preprocess"])
+def test_cancel_stops_the_set_up_phases(phase, tmp_path):
+    """Esc during VPL tracing or the visibility preprocess stops the render
+    there (no tile, an empty image, nothing cached), and the next render of
+    the same Renderer is complete."""
+    scene = testscenes.room_with_point_lights(300, 32, 24)
+    renderer = Renderer(scene, threads=1)
+    indirect = phase == "vpl_generation"
+    settings = RenderSettings(indirect=indirect, vpl_count=4096, visibility_grid=not indirect,
+                              visibility_cache_dir=str(tmp_path), threads=1)
+    calls = []
+
+    def cancel():
+        calls.append(1)
+        return True
+
+    stopped = renderer.render(settings, cancel=cancel)
+    assert stopped.cancelled and len(calls) == 1  # the first check stopped it
+    assert stopped.stats["tiles_done"] == 0
+    assert not stopped.alpha.any() and not stopped.radiance.any()
+    assert list(tmp_path.iterdir()) == []  # no grid file
+    full = renderer.render(settings)
+    assert not full.cancelled and full.stats["tiles_done"] == full.stats["tiles"]
+    assert full.alpha.any()
+    if indirect:
+        assert full.stats["vpls"] > 0
+    else:
+        assert full.stats["visibility_grid"] and not full.stats["visibility_from_cache"]
+        assert len(list(tmp_path.iterdir())) == 1
+
+
 def test_antialiasing_samples_average_to_the_pixel():
     scene = testscenes.room_with_point_lights(200, 32, 24)
     renderer = Renderer(scene)
