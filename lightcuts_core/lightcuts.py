@@ -161,9 +161,23 @@ class CutResult:
 # Frontier and parked entries are records of 8 four-byte columns (32 bytes:
 # numpy's np.take moves such rows with one fixed-size copy, ~2.5x faster per
 # entry than 5 gathers of separate arrays): point and node (int32), M*G*V (3
-# float32), error bound (float32), proven visible (int32 0/1), unused.
-_PT, _NODE, _MGV, _ERR, _VIS = 0, 1, slice(2, 5), 5, 6
+# float32), error bound (float32), proven visible (int32 0/1), lazy depth
+# (int32: levels since the error was last bounded for the node itself, 0 if
+# it was; see LAZY_FACTOR).
+_PT, _NODE, _MGV, _ERR, _VIS, _LAZY = 0, 1, slice(2, 5), 5, 6, 7
 _REC = 8
+# Lazy bounds: a child whose inherited bound (its parent's bound times the
+# intensity ratio, an upper bound of its own) exceeds LAZY_FACTOR times its
+# point's threshold is refined in the next round without a bound of its own,
+# for up to LAZY_DEPTH levels below the last node bounded exactly (deeper,
+# the inherited bound has lost the geometric terms' tightening and would
+# refine nodes that meet the threshold). Exact bounds decide only for the
+# few children near the threshold: on the benchmark room (N = 4,000) 96% of
+# the children bounded exactly were refined anyway. Measured at 320x240,
+# error 0.02 (point-light room / area-light room / partitions, N = 4,000):
+# exact bounds -36% / -36% / -37%, cut +0.10% / +0.18% / +0.6%.
+LAZY_FACTOR = np.float32(2.0)
+LAZY_DEPTH = 2
 _BLOCK = 4096  # records written per block (2 x 4096 x 32 bytes: in L2)
 
 
@@ -667,13 +681,17 @@ def refine_cuts(points, forest: LightForest, scene, tracer, error: float = 0.02,
             # of _BLOCK parents, so that a block of records stays in cache
             # while its columns are filled.
             w = want.size
-            front = np.zeros((w, 2, _REC), np.float32)  # (zero pages: vis and pad need no write)
+            front = np.zeros((w, 2, _REC), np.float32)  # (zero pages: vis needs no write without lower bounds)
             settled = np.empty((w, 2), bool)
             ch_f = ch.view(np.float32)
+            lazy = np.empty((w, 2), bool)
+            lazy_thr = c_thr * LAZY_FACTOR
             for a in range(0, w, _BLOCK):
                 b = min(a + _BLOCK, w)
                 blk, blk_i = front[a:b], front[a:b].view(np.int32)
                 par, par_i = parent[a:b], parent_i[a:b]
+                depth = par_i[:, _LAZY]  # the parent's lazy depth
+                own = depth < LAZY_DEPTH
                 for j in range(2):
                     rec, rec_i = blk[:, j], blk_i[:, j]
                     rec_i[:, _PT] = c_pt[a:b]
@@ -688,9 +706,18 @@ def refine_cuts(points, forest: LightForest, scene, tracer, error: float = 0.02,
                     # at a leaf: bounded exactly, to 0.)
                     err = np.multiply(ch_f[a:b, 2 + j], par[:, _ERR], out=rec[:, _ERR])
                     np.less_equal(err, c_thr[a:b], out=settled[a:b, j])
+                    # far above the threshold, finite (not inside a box):
+                    # refined next round on the inherited bound
+                    lz = lazy[a:b, j]
+                    np.greater(err, lazy_thr[a:b], out=lz)
+                    lz &= own
+                    lz &= err < np.inf
+                    np.multiply(lz, depth + 1, out=rec_i[:, _LAZY])
             if c_vis is not None:
                 settled &= ~c_vis[:, None]
-            exact = np.flatnonzero(~settled.reshape(-1))
+                lazy &= ~c_vis[:, None]  # (proven nodes: upper - lower bound, exactly)
+                front.view(np.int32)[:, :, _LAZY] *= ~c_vis[:, None]
+            exact = np.flatnonzero(~(settled | lazy).reshape(-1))
             front = front.reshape(2 * w, _REC)
             front_i = front.view(np.int32)
             f_pt, f_node, f_err = front_i[:, _PT], front_i[:, _NODE], front[:, _ERR]

@@ -153,6 +153,41 @@ def test_budget_keeps_each_points_largest_errors():
                 assert err[got].min() >= err[dropped].max()
 
 
+def test_lazy_bounds_skip_exact_bounds_but_not_the_criterion(monkeypatch):
+    """Lazy bounds (lightcuts.LAZY_FACTOR, LAZY_DEPTH; depth 0: off) refine
+    children far above their threshold on the inherited bound: fewer exact
+    bounds, cuts within 1% of
+    the exact-bound refinement's, and every pixel's error still below its
+    cut's error bound against the exact reference."""
+    from lightcuts_core import lightcuts
+    scene = testscenes.partition_room(1000, 48, 36)
+    renderer = Renderer(scene, threads=1)
+    settings = RenderSettings(block_cuts=False, visibility_grid=False, threads=1)
+    counted = []
+    bounds = lightcuts._error_bounds
+
+    def counting(forest, points, pt, nodes, timer):
+        counted[-1] += pt.size
+        return bounds(forest, points, pt, nodes, timer)
+
+    monkeypatch.setattr(lightcuts, "_error_bounds", counting)
+    runs = {}
+    for name, depth in (("exact", 0), ("lazy", lightcuts.LAZY_DEPTH)):
+        monkeypatch.setattr(lightcuts, "LAZY_DEPTH", depth)
+        counted.append(0)
+        runs[name] = renderer.render(settings)
+    assert counted[1] < 0.8 * counted[0]
+    hit = runs["exact"].alpha > 0
+    cut_exact, cut_lazy = runs["exact"].cut_size[hit].mean(), runs["lazy"].cut_size[hit].mean()
+    assert cut_exact <= cut_lazy <= 1.01 * cut_exact
+    reference = renderer.render(RenderSettings(reference=True, threads=1))
+    lum, ref = runs["lazy"].radiance @ LUM, reference.radiance @ LUM
+    with np.errstate(invalid="ignore"):  # (the pass is relative to the estimate)
+        bound = np.where(np.isinf(runs["lazy"].error_bound), np.inf, runs["lazy"].error_bound * lum)
+    excess = np.abs(lum - ref) - bound
+    assert np.all(excess <= 1e-4 * np.maximum(ref, lum) + 1e-7)
+
+
 def test_threads_do_not_change_the_image():
     scene = testscenes.room_with_point_lights(500, 48, 36)
     one = Renderer(scene, threads=1).render(RenderSettings(tile_size=16, threads=1, visibility_grid=False))
