@@ -174,8 +174,9 @@ _REC = 8
 # refine nodes that meet the threshold). Exact bounds decide only for the
 # few children near the threshold: on the benchmark room (N = 4,000) 96% of
 # the children bounded exactly were refined anyway. Measured at 320x240,
-# error 0.02 (point-light room / area-light room / partitions, N = 4,000):
-# exact bounds -36% / -36% / -37%, cut +0.10% / +0.18% / +0.6%.
+# error 0.02, N = 4,000, against LAZY_DEPTH = 0 (off), point-light room /
+# area-light room / partitions: exact bounds -41% / -42% / -37%, cut
+# +0.25% / +0.20% / +0.82%, shadow rays +0.15% / +0.05% / +0.04%.
 LAZY_FACTOR = np.float32(2.0)
 LAZY_DEPTH = 2
 _BLOCK = 4096  # records written per block (2 x 4096 x 32 bytes: in L2)
@@ -684,14 +685,16 @@ def refine_cuts(points, forest: LightForest, scene, tracer, error: float = 0.02,
             front = np.zeros((w, 2, _REC), np.float32)  # (zero pages: vis needs no write without lower bounds)
             settled = np.empty((w, 2), bool)
             ch_f = ch.view(np.float32)
-            lazy = np.empty((w, 2), bool)
             lazy_thr = c_thr * LAZY_FACTOR
             for a in range(0, w, _BLOCK):
                 b = min(a + _BLOCK, w)
                 blk, blk_i = front[a:b], front[a:b].view(np.int32)
                 par, par_i = parent[a:b], parent_i[a:b]
-                depth = par_i[:, _LAZY]  # the parent's lazy depth
-                own = depth < LAZY_DEPTH
+                # children's lazy depth if lazy: the parent's + 1, 0 when
+                # the parent is as deep as allowed or its bound is infinite
+                # (x inside its box: the inherited bound says nothing)
+                d_next = par_i[:, _LAZY] + 1
+                d_next *= (d_next <= LAZY_DEPTH) & (par[:, _ERR] < np.inf)
                 for j in range(2):
                     rec, rec_i = blk[:, j], blk_i[:, j]
                     rec_i[:, _PT] = c_pt[a:b]
@@ -706,18 +709,14 @@ def refine_cuts(points, forest: LightForest, scene, tracer, error: float = 0.02,
                     # at a leaf: bounded exactly, to 0.)
                     err = np.multiply(ch_f[a:b, 2 + j], par[:, _ERR], out=rec[:, _ERR])
                     np.less_equal(err, c_thr[a:b], out=settled[a:b, j])
-                    # far above the threshold, finite (not inside a box):
-                    # refined next round on the inherited bound
-                    lz = lazy[a:b, j]
-                    np.greater(err, lazy_thr[a:b], out=lz)
-                    lz &= own
-                    lz &= err < np.inf
-                    np.multiply(lz, depth + 1, out=rec_i[:, _LAZY])
+                    # far above the threshold: refined next round on the
+                    # inherited bound (lazy depth > 0)
+                    np.multiply(err > lazy_thr[a:b], d_next, out=rec_i[:, _LAZY])
+            lazy = front.view(np.int32)[:, :, _LAZY]
             if c_vis is not None:
                 settled &= ~c_vis[:, None]
-                lazy &= ~c_vis[:, None]  # (proven nodes: upper - lower bound, exactly)
-                front.view(np.int32)[:, :, _LAZY] *= ~c_vis[:, None]
-            exact = np.flatnonzero(~(settled | lazy).reshape(-1))
+                lazy *= ~c_vis[:, None]  # (proven nodes: upper - lower bound, exactly)
+            exact = np.flatnonzero(~settled.reshape(-1) & (lazy.reshape(-1) == 0))
             front = front.reshape(2 * w, _REC)
             front_i = front.view(np.int32)
             f_pt, f_node, f_err = front_i[:, _PT], front_i[:, _NODE], front[:, _ERR]
