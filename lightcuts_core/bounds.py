@@ -31,8 +31,9 @@ in float32; rounding is monotone, so eval_mg's float32 p - x lies exactly in
 it. The remaining roundings (projections, square roots, powers) are covered by
 (1) inflating the rotated box by an absolute margin of 4e-6 * |box|_1,
 (2) inflating the glossy-lobe cosine by (1 + 1e-6) before raising it to n,
-(3) widening cone half-angles (cos_b - 4e-7) and adding 1e-6 to the emitter
-    cosine bound, and
+(3) widening cone half-angles by 1e-6 radians (the stored float32 cosine
+    is itself rounded towards -1) and adding 1e-6 to the emitter cosine
+    bound, and
 (4) multiplying the final bound by (1 + 1e-4).
 A bound is exactly 0 only when the inflated quantities are still <= 0, i.e.
 when every light of the node certainly contributes 0.
@@ -61,7 +62,7 @@ from .shading import INV_2PI, INV_PI, LUMINANCE, ShadingPoints, orthonormal_basi
 # float32 safety factors (see the module docstring)
 BOX_MARGIN = np.float32(4e-6)      # absolute, times the box's L1 extent |c| + h
 LOBE_INFLATE = np.float32(1 + 1e-6)
-CONE_COS_WIDEN = np.float32(4e-7)
+CONE_ANGLE_WIDEN = 1e-6            # radians, float64 (see _cone_frames)
 EMITTER_COS_EPS = np.float32(1e-6)
 BOUND_INFLATE = np.float32(1 + 1e-4)
 
@@ -222,14 +223,21 @@ def _frame_cols(frame):
 
 def _cone_frames(cone_axis, cone_cos):
     """Per pair or per node: (t, b, axis) frames (r,3,3), cos_b, sin_b (r,) of
-    the widened cone."""
+    the widened cone.
+
+    cone_cos is a float32 cosine rounded towards -1 (the light tree's
+    cones, lighttree._cone_cos_float32, are). The half-angle is widened by
+    CONE_ANGLE_WIDEN radians in float64, for the float32 axis and frame:
+    widening the cosine instead (cos_b - eps) would widen a cone of one
+    normal (cos_b = 1) to sqrt(2 eps) radians, so that emitters seen edge-on
+    from a point just behind them (a ceiling above downward fixtures) kept a
+    bound > 0 and refined to max_cut."""
     frame = np.empty((cone_axis.shape[0], 3, 3), np.float32)
     frame[:, 2] = cone_axis
     frame[:, 0], frame[:, 1] = orthonormal_basis(frame[:, 2])
-    # widen the cone slightly: cone_cos is itself a rounded float32 cosine
-    cos_b = np.clip(np.asarray(cone_cos, np.float32), -1, 1) - CONE_COS_WIDEN
-    sin_b = np.sqrt(np.maximum(1 - cos_b * cos_b, 0))
-    return frame, cos_b, sin_b
+    half = np.arccos(np.clip(np.asarray(cone_cos, np.float64), -1, 1)) + CONE_ANGLE_WIDEN
+    half = np.minimum(half, np.pi)
+    return frame, np.cos(half).astype(np.float32), np.sin(half).astype(np.float32)
 
 
 def _pick(a, sel):
@@ -279,7 +287,8 @@ def emitter_cos_ub(c: np.ndarray, h: np.ndarray, margin: np.ndarray,
                    cone_axis: np.ndarray, cone_cos: np.ndarray) -> np.ndarray:
     """Upper bound (R,) of max(0, dot(n_l, (x - p)/|x - p|)) over p in the box
     of vectors p - x (centre c, half h, each (R,3)) and unit normals n_l in
-    the cone (cone_axis (R,3), cone_cos (R,) = cos b, <= -1 whole sphere).
+    the cone (cone_axis (R,3), cone_cos (R,) = cos b as float32 rounded
+    towards -1, <= -1 whole sphere).
 
     Walter et al. 2005, sec. 4.1 (oriented lights): the box trick about the
     cone axis on the box {x - p} gives theta_min; then cos_ub = 1 if

@@ -99,7 +99,11 @@ def random_cones(rng, p):
     half[(pick >= 0.1) & (pick < 0.2)] = math.pi / 2
     half[(pick >= 0.2) & (pick < 0.25)] = math.pi
     half[(pick >= 0.25) & (pick < 0.35)] = rng.uniform(0, 1e-3, int(np.sum((pick >= 0.25) & (pick < 0.35))))
-    cone_cos = np.cos(half).astype(np.float32)
+    # float32 cosines rounded towards -1, as the light tree stores them
+    cos64 = np.cos(half)
+    cone_cos = cos64.astype(np.float32)
+    cone_cos = np.where(cone_cos > cos64, np.nextafter(cone_cos, np.float32(-2)), cone_cos)
+    cone_cos = np.maximum(cone_cos, np.float32(-1))
     cone_cos[pick >= 0.97] = -1                 # whole sphere flag
     half[pick >= 0.97] = math.pi
     return axis, half, cone_cos
@@ -344,3 +348,33 @@ def test_error_bound_is_luminance_of_upper_bound(kind):
     fin = np.isfinite(ref)
     np.testing.assert_allclose(err[fin], ref[fin], rtol=2e-6, atol=1e-37)
     assert np.mean(ref == 0) > 0.05 and np.mean(ref[fin] > 0) > 0.2
+
+
+def test_single_normal_cones_seen_edge_on_from_behind_bound_to_zero():
+    """Downward emitters (one normal: cos_b = 1) in a horizontal box, seen
+    from points just above their plane (a ceiling 4 mm above its fixtures)
+    and far to the side: every light is behind its emitter, so the bound is
+    0 (it was > 0 when the cone was widened in cosine, and such points
+    refined to max_cut); points just below the plane are lit and bounded."""
+    rng = np.random.default_rng(7)
+    p = 4000
+    down = np.tile(np.float32([0, 0, -1]), (p, 1))
+    centre = rng.uniform(-5, 5, (p, 3)) * np.array([1, 1, 0])
+    half = np.stack([rng.uniform(0.01, 0.6, p), rng.uniform(0.01, 0.6, p), np.zeros(p)], 1)
+    bmin = (centre - half).astype(np.float32)
+    bmax = (centre + half).astype(np.float32)
+    # points 4 mm above or below the plane z = 0, up to 20 m to the side
+    side = rng.uniform(-20, 20, (p, 3)) * np.array([1, 1, 0])
+    for dz, expect_zero in ((0.004, True), (-0.004, False)):
+        normal = np.tile(np.float32([0, 0, -np.sign(dz)]), (p, 1))  # facing the plane
+        pts = ShadingPoints((side + [0, 0, dz]).astype(np.float32), normal, normal, normal,
+                            np.full((p, 3), 0.7), np.zeros((p, 3)), np.ones(p))
+        cone_cos = np.ones(p, np.float32)
+        bound = upper_bound_mg("oriented", pts, None, bmin, bmax, down, cone_cos)
+        if expect_zero:
+            assert np.all(bound == 0)
+        else:
+            pos = lights_in_boxes(rng, bmin, bmax, K)
+            lights = dict(oriented_position=pos, oriented_normal=np.repeat(down, K, 0))
+            mg, _ = check("oriented", pts, bound, lights, np.arange(p * K), K)
+            assert np.mean(mg > 0) > 0.9
