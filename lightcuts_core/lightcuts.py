@@ -174,9 +174,11 @@ _REC = 8
 # refine nodes that meet the threshold). Exact bounds decide only for the
 # few children near the threshold: on the benchmark room (N = 4,000) 96% of
 # the children bounded exactly were refined anyway. Measured at 320x240,
-# error 0.02, N = 4,000, against LAZY_DEPTH = 0 (off), point-light room /
-# area-light room / partitions: exact bounds -41% / -42% / -37%, cut
-# +0.25% / +0.20% / +0.82%, shadow rays +0.15% / +0.05% / +0.04%.
+# error 0.02, N = 4,000, against LAZY_DEPTH = 0 (off): point-light room
+# exact bounds -41%, cut +0.25%, shadow rays +0.15%; partitions -37%,
+# +0.82%, +0.04%. Not below oriented nodes: a child's cone often culls
+# what its parent's does not, and lazy children were refined instead
+# (conference direct light: cut +3%; with VPLs +25%).
 LAZY_FACTOR = np.float32(2.0)
 LAZY_DEPTH = 2
 _BLOCK = 4096  # records written per block (2 x 4096 x 32 bytes: in L2)
@@ -291,7 +293,8 @@ class _RefineTables:
 
     children (K, 8) int32 rows (32 bytes: one gather per refined node):
     shared child, other child, their bound ratios (float32 bits; 0 at a
-    leaf child, whose error is 0), the other child's representative and kind.
+    leaf child, whose error is 0), the other child's representative and
+    kind, and 1 where the children may take lazy bounds.
     ilum (K, 4) float32: intensity * LUM (and 0), so that a node's luminance
     contribution is a 4-wide gather and a dot product.
     single_kind: the kind index when the forest has one light kind, else None."""
@@ -309,6 +312,9 @@ class _RefineTables:
         cf[internal, 3] = ratio[ot]
         children[internal, 4] = forest.rep[ot]
         children[internal, 5] = forest.kind[ot]
+        # lazy bounds below the node (LAZY_FACTOR): not under oriented
+        # nodes, whose children's cones often cull what the parent's does not
+        children[internal, 6] = forest.kind[internal] != KINDS.index("oriented")
         self.children = children
         ilum = np.zeros((k, 4), np.float32)
         ilum[:, :3] = forest.intensity * LUM
@@ -695,6 +701,7 @@ def refine_cuts(points, forest: LightForest, scene, tracer, error: float = 0.02,
                 # (x inside its box: the inherited bound says nothing)
                 d_next = par_i[:, _LAZY] + 1
                 d_next *= (d_next <= LAZY_DEPTH) & (par[:, _ERR] < np.inf)
+                d_next *= ch[a:b, 6]
                 for j in range(2):
                     rec, rec_i = blk[:, j], blk_i[:, j]
                     rec_i[:, _PT] = c_pt[a:b]
