@@ -188,6 +188,21 @@ def test_lazy_bounds_skip_exact_bounds_but_not_the_criterion(monkeypatch):
     assert np.all(excess <= 1e-4 * np.maximum(ref, lum) + 1e-7)
 
 
+def test_no_lazy_bounds_below_oriented_nodes(monkeypatch):
+    """Oriented lights (area samples, VPLs) keep exact bounds: a child's cone
+    often culls what its parent's does not. Lazy bounds on or off give the
+    same cuts in an area-light room with VPLs."""
+    from lightcuts_core import lightcuts
+    scene = testscenes.room_with_area_lights(500, 32, 24)
+    renderer = Renderer(scene, threads=1)
+    settings = RenderSettings(visibility_grid=False, indirect=True, vpl_count=2048, threads=1)
+    on = renderer.render(settings)
+    monkeypatch.setattr(lightcuts, "LAZY_DEPTH", 0)
+    off = renderer.render(settings)
+    np.testing.assert_array_equal(on.cut_size, off.cut_size)
+    np.testing.assert_array_equal(on.radiance, off.radiance)
+
+
 def test_threads_do_not_change_the_image():
     scene = testscenes.room_with_point_lights(500, 48, 36)
     one = Renderer(scene, threads=1).render(RenderSettings(tile_size=16, threads=1, visibility_grid=False))
