@@ -25,7 +25,7 @@ import numpy as np
 
 from .bounds import BOUND_INFLATE, BOX_MARGIN, emitter_cos_ub
 from .lightcuts import (KINDS, LUM, CutResult, LightForest, _error_bounds, _gather_kind, _limit_to_budget,
-                        apply_invisibility, group_radiance)
+                        _refine_tables, _rowdot, apply_invisibility, group_radiance)
 from .shadow import shadow_offset
 from .timing import PhaseTimer
 
@@ -277,6 +277,13 @@ def _expand(start, count):
     return rep, within
 
 
+def _run_min(values, start, end):
+    """Min of values over runs [start, end) (non-empty, any order)."""
+    padded = np.r_[values, 0]
+    idx = np.stack([start, end], axis=1).reshape(-1)
+    return np.minimum.reduceat(padded, idx)[::2]
+
+
 def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, error: float = 0.02,
                       max_cut: int = 1000, offset_scale: float | None = None, block_size: int = 16,
                       split_cut: int | None = None, coherence: float = 0.5,
@@ -332,10 +339,9 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
         base = pool.append(mgv)
         counts = groups.end[e_g] - groups.start[e_g]
         e_off = base + np.r_[0, np.cumsum(counts)[:-1]]
-        estimate = np.zeros((n_points, 3), np.float64)
-        est0 = mgv * forest.intensity[e_node[rep_]]
-        for c in range(3):
-            estimate[:, c] = np.bincount(pt, weights=est0[:, c], minlength=n_points)
+        # Running estimate per point, in luminance (the threshold needs no more).
+        ilum = _refine_tables(forest).ilum
+        lum = np.bincount(pt, weights=_rowdot(mgv, np.take(ilum, e_node[rep_], axis=0)), minlength=n_points)
     e_err = _group_errors(forest, groups, e_g, e_node, timer, visibility)
 
     parked = _ParkedBlocks()
@@ -345,7 +351,6 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
         with timer("cut_selection"):
             n_groups = groups.start.size
             # Threshold of a block: error x the smallest estimate of its points.
-            lum = estimate @ LUM.astype(np.float64)
             act = np.flatnonzero(groups.active)
             act = act[np.argsort(groups.start[act])]
             threshold = np.full(n_groups, np.inf, np.float32)
@@ -383,9 +388,10 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
                 # All entries of the split blocks (frontier and parked) go to
                 # the quadrants, with errors bounded for the quadrants.
                 in_split = split[e_g]
-                p_g, p_node, _, p_off = parked.remove(lambda g_, n_, err_: split[g_])
+                p_g, p_node, p_err, p_off = parked.remove(lambda g_, n_, err_: split[g_])
                 s_g = np.r_[e_g[in_split], p_g]
                 s_node = np.r_[e_node[in_split], p_node]
+                s_err = np.r_[e_err[in_split], p_err]
                 s_off = np.r_[e_off[in_split], p_off]
                 e_g, e_node, e_err, e_off = e_g[~in_split], e_node[~in_split], e_err[~in_split], e_off[~in_split]
                 parents = np.flatnonzero(split)
@@ -416,7 +422,15 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
                 n_g = child
                 n_node = s_node[rep_e]
                 n_off = s_off[rep_e] + (groups.start[child] - groups.start[s_g[rep_e]])
-            n_err = _group_errors(forest, groups, n_g, n_node, timer, visibility)
+                # A quadrant's points are some of its parent's: the parent's
+                # block bound holds for them (inherited). Only entries that
+                # the quadrant's own threshold (>= its parent's) cannot settle
+                # with it are bounded exactly for the quadrant.
+                n_err = s_err[rep_e]
+                lum_new = _run_min(lum, c_start[nonempty], c_end[nonempty])
+                exact = np.flatnonzero(n_err > error * lum_new[child - new_ids[0]])
+            if exact.size:
+                n_err[exact] = _group_errors(forest, groups, n_g[exact], n_node[exact], timer, visibility)
             with timer("cut_selection"):
                 e_g = np.r_[e_g, n_g]
                 e_node = np.r_[e_node, n_node].astype(np.int32)
@@ -425,7 +439,8 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
             continue
 
         with timer("cut_selection"):
-            if want.any():
+            # (only blocks that could exceed max_cut need the budget)
+            if want.any() and (cut_size + np.bincount(e_g, minlength=n_groups) > max_cut).any():
                 want = _limit_to_budget(want, e_g, e_err, max_cut - cut_size, n_groups)
             keep = ~want
             parked.add(e_g[keep], e_node[keep], e_err[keep], e_off[keep])
@@ -445,9 +460,8 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
         with timer("cut_selection"):
             base = pool.append(o_mgv)
             o_off = base + np.r_[0, np.cumsum(counts)[:-1]]
-            delta = (o_mgv - parent_mgv) * forest.intensity[other[rep_]]
-            for c in range(3):
-                estimate[:, c] += np.bincount(pt, weights=delta[:, c], minlength=n_points)
+            lum += np.bincount(pt, weights=_rowdot(o_mgv - parent_mgv, np.take(ilum, other[rep_], axis=0)),
+                               minlength=n_points)
             e_g = np.repeat(r_g, 2)
             e_node = np.stack([shared, other], axis=1).reshape(-1).astype(np.int32)
             e_off = np.stack([r_off, o_off], axis=1).reshape(-1)
