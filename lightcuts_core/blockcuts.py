@@ -278,19 +278,31 @@ class _ParkedBlocks:
 
 
 class _Pool:
-    """Growable (n,3) float32 store of per-point M*G*V, block-contiguous."""
+    """Growable (n,3) float32 store of per-point M*G*V, block-contiguous,
+    with the point of every slot (pt (n,) int32).
+
+    Every slot belongs to one cut entry at a time: a refined node hands its
+    slots to the child that shares its representative, the other child gets
+    new ones, and a split block hands each quadrant its sub-range. So the
+    final cut's slot ranges partition the pool."""
 
     def __init__(self, capacity):
         self.data = np.zeros((max(capacity, 16), 3), np.float32)
+        self.pt = np.zeros(max(capacity, 16), np.int32)
         self.size = 0
 
-    def append(self, values):
+    def append(self, values, pt):
         n = values.shape[0]
         if self.size + n > self.data.shape[0]:
-            grown = np.zeros((max(2 * self.data.shape[0], self.size + n), 3), np.float32)
+            cap = max(2 * self.data.shape[0], self.size + n)
+            grown = np.zeros((cap, 3), np.float32)
             grown[: self.size] = self.data[: self.size]
             self.data = grown
+            grown_pt = np.zeros(cap, np.int32)
+            grown_pt[: self.size] = self.pt[: self.size]
+            self.pt = grown_pt
         self.data[self.size: self.size + n] = values
+        self.pt[self.size: self.size + n] = pt
         self.size += n
         return self.size - n
 
@@ -364,7 +376,7 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
     pt = (groups.start[e_g][rep_] + within).astype(np.int32)
     mgv = _gather_kind(forest, scene, pts, pt, e_node[rep_], tracer, offset_scale, timer, stats_rays, n_points)
     with timer("cut_selection"):
-        base = pool.append(mgv)
+        base = pool.append(mgv, pt)
         counts = groups.end[e_g] - groups.start[e_g]
         e_off = base + np.r_[0, np.cumsum(counts)[:-1]]
         # Running estimate per point, in luminance (the threshold needs no more).
@@ -527,7 +539,7 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
         o_mgv = _gather_kind(forest, scene, pts, pt, other[rep_], tracer, offset_scale, timer,
                              stats_rays, n_points)
         with timer("cut_selection"):
-            base = pool.append(o_mgv)
+            base = pool.append(o_mgv, pt)
             o_off = base + np.r_[0, np.cumsum(counts)[:-1]]
             lum += np.bincount(pt, weights=_rowdot(o_mgv - parent_mgv, np.take(ilum, other[rep_], axis=0)),
                                minlength=n_points)
@@ -548,12 +560,22 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
     with timer("shading"):
         pk_g, pk_node, pk_err, pk_off = parked.arrays()
         counts = groups.end[pk_g] - groups.start[pk_g]
-        rep_, within = _expand(groups.start[pk_g], counts)
-        pt = groups.start[pk_g][rep_] + within
-        contrib = pool.data[pk_off[rep_] + within] * forest.intensity[pk_node[rep_]]
+        by_off = np.argsort(pk_off)
+        n_slots = pool.size
+        if (np.diff(pk_off[by_off]) == counts[by_off][:-1]).all() and counts.sum() == n_slots:
+            # The cut's slot ranges partition the pool (see _Pool): read it
+            # in order, each slot weighted by its entry's intensity.
+            node_of = np.repeat(pk_node[by_off], counts[by_off])
+            contrib = pool.data[:n_slots] * np.take(forest.intensity, node_of, axis=0)
+            pt = pool.pt[:n_slots]
+        else:  # (not expected: gather every entry's slots)
+            rep_, within = _expand(groups.start[pk_g], counts)
+            pt = groups.start[pk_g][rep_] + within
+            node_of = pk_node[rep_]
+            contrib = pool.data[pk_off[rep_] + within] * forest.intensity[node_of]
         radiance = np.stack([np.bincount(pt, weights=contrib[:, c], minlength=n_points) for c in range(3)],
                             axis=1)
-        indirect = group_radiance(forest, pt, pk_node[rep_], contrib, n_points)
+        indirect = group_radiance(forest, pt, node_of, contrib, n_points)
         n_groups = groups.start.size
         cut_g = np.bincount(pk_g, minlength=n_groups)
         err_g = np.bincount(pk_g, weights=pk_err, minlength=n_groups)
