@@ -33,7 +33,6 @@ INV_PI = np.float32(1 / np.pi)
 INV_2PI = np.float32(0.5 / np.pi)
 CONE_DEFLATE = np.float32(1e-5)  # float32 slack on cones measured from the points
 LOBE_INFLATE = np.float32(1 + 1e-6)
-JUDGE_GROWTH = 1.5  # the bound test of a block's coherence reruns when its cut grew by this factor
 
 
 def _morton2(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -79,44 +78,18 @@ class _Groups:
         self.level = np.zeros(0, np.int32)
         self.code = np.zeros(0, np.int64)
         self.active = np.zeros(0, bool)
-        # (G,4) ids of each block's quadrants: -1 empty, -2 not made yet
-        self.kids = np.zeros((0, 4), np.int64)
         self.geom = {}
 
-    def add(self, start, end, level, code, active=True):
+    def add(self, start, end, level, code):
         """Append groups; returns their ids."""
         first = self.start.size
         self.start = np.r_[self.start, start]
         self.end = np.r_[self.end, end]
         self.level = np.r_[self.level, level].astype(np.int32)
         self.code = np.r_[self.code, code]
-        self.active = np.r_[self.active, np.full(len(start), active, bool)]
-        self.kids = np.r_[self.kids, np.full((len(start), 4), -2, np.int64)]
+        self.active = np.r_[self.active, np.ones(len(start), bool)]
         self._geometry(np.asarray(start), np.asarray(end))
         return np.arange(first, self.start.size)
-
-    def quadrants(self, parents):
-        """(S,4) ids of the quadrants of blocks `parents` (level > 0), -1
-        where a quadrant holds no point; made (inactive, with their
-        geometry) the first time they are asked for."""
-        need = parents[self.kids[parents, 0] == -2]
-        if need.size:
-            need = np.unique(need)
-            child_code = (self.code[need][:, None] * 4 + np.arange(4)).reshape(-1)
-            child_lvl = np.repeat(self.level[need] - 1, 4)
-            c_start = np.empty(child_code.size, np.int64)
-            c_end = np.empty(child_code.size, np.int64)
-            for level in np.unique(child_lvl):  # a loop over levels (<= 5), not blocks
-                m = child_lvl == level
-                shifted = self.morton >> (2 * int(level))
-                c_start[m] = np.searchsorted(shifted, child_code[m], side="left")
-                c_end[m] = np.searchsorted(shifted, child_code[m], side="right")
-            nonempty = c_end > c_start
-            kids = np.full(child_code.size, -1, np.int64)
-            kids[nonempty] = self.add(c_start[nonempty], c_end[nonempty], child_lvl[nonempty],
-                                      child_code[nonempty], active=False)
-            self.kids[need] = kids.reshape(-1, 4)
-        return self.kids[parents]
 
     def _geometry(self, start, end):
         p = self.points
@@ -326,8 +299,7 @@ def _run_min(values, start, end):
 def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, error: float = 0.02,
                       max_cut: int = 1000, offset_scale: float | None = None, block_size: int = 16,
                       split_cut: int | None = None, coherence: float = 0.5,
-                      min_cut_to_judge: int = 16, visibility=None,
-                      split_waste: float | None = None) -> CutResult:
+                      min_cut_to_judge: int = 16, visibility=None) -> CutResult:
     """Lightcuts with coherent block cuts for P shading points with pixel
     coordinates pixel_xy (P,2) int. A block still refining is split in 4 when
     its cut reaches split_cut nodes (default 128), or, once its cut has
@@ -386,8 +358,6 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
 
     parked = _ParkedBlocks()
     pulled = False
-    n_nodes = np.int64(forest.rep.shape[0])
-    judged = np.zeros(0, np.int64)  # per block: its cut size when last judged
 
     while True:
         with timer("cut_selection"):
@@ -425,44 +395,6 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
             wanting = np.bincount(e_g[want], minlength=n_groups) > 0
             split = wanting & (groups.level > 0) & ((cut_size >= split_cut)
                                                     | (uneven & (cut_size >= min_cut_to_judge)))
-            # Coherence by the bounds (split_waste): the block's nodes to
-            # refine are bounded for each of its quadrants too; when, for
-            # more than split_waste of the points the block would refine
-            # them at, their quadrant's own bound already meets the
-            # quadrant's threshold, the block is split instead.
-            q_key = None
-            # Judged from level 2 (quadrants of >= 2x2 points: block bounds),
-            # each time the block's cut has grown by JUDGE_GROWTH.
-            judged = np.r_[judged, np.zeros(n_groups - judged.size, np.int64)]
-            judge = (wanting & (groups.level > 1) & (cut_size >= min_cut_to_judge) & ~split
-                     & (cut_size >= JUDGE_GROWTH * judged))
-            jw = np.flatnonzero(want & judge[e_g]) if split_waste is not None else np.zeros(0, np.int64)
-        if jw.size:
-            with timer("cut_selection"):
-                jb = np.flatnonzero(judge)
-                judged[jb] = cut_size[jb]
-                kids = groups.quadrants(jb)
-                size = groups.end - groups.start
-                q_thr = np.full(groups.start.size, np.inf, np.float32)
-                kf = kids[kids >= 0]
-                q_thr[kf] = error * _run_min(lum, groups.start[kf], groups.end[kf])
-                j_g, j_node = e_g[jw], e_node[jw]
-                kid = groups.kids[j_g]
-                ent, quad = np.nonzero(kid >= 0)
-                q_g, q_node = kid[ent, quad], j_node[ent]
-            q_err = _group_errors(forest, groups, q_g, q_node, timer, visibility)
-            with timer("cut_selection"):
-                settled = q_err <= q_thr[q_g]
-                waste = np.bincount(j_g[ent], weights=settled * size[q_g], minlength=n_groups)
-                total = np.bincount(j_g, weights=size[j_g], minlength=n_groups)
-                wasteful = waste > split_waste * total
-                if wasteful.any():
-                    split |= wasteful
-                    # remember the quadrant bounds of the blocks that split
-                    use = wasteful[j_g[ent]]
-                    key = q_g[use] * n_nodes + q_node[use]
-                    o = np.argsort(key)
-                    q_key, q_err = key[o], q_err[use][o]
         if split.any():
             with timer("cut_selection"):
                 # All entries of the split blocks (frontier and parked) go to
@@ -475,15 +407,23 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
                 s_off = np.r_[e_off[in_split], p_off]
                 e_g, e_node, e_err, e_off = e_g[~in_split], e_node[~in_split], e_err[~in_split], e_off[~in_split]
                 parents = np.flatnonzero(split)
-                kids = groups.quadrants(parents)
                 groups.active[parents] = False
-                nonempty = kids.reshape(-1) >= 0
+                lvl = groups.level[parents] - 1
+                child_code = (groups.code[parents][:, None] * 4 + np.arange(4)).reshape(-1)
+                child_lvl = np.repeat(lvl, 4)
+                c_start = np.empty(child_code.size, np.int64)
+                c_end = np.empty(child_code.size, np.int64)
+                for level in np.unique(child_lvl):  # a loop over levels (<= 5), not blocks
+                    m = child_lvl == level
+                    shifted = morton >> (2 * int(level))
+                    c_start[m] = np.searchsorted(shifted, child_code[m], side="left")
+                    c_end[m] = np.searchsorted(shifted, child_code[m], side="right")
+                nonempty = c_end > c_start
                 parent_of = np.repeat(parents, 4)[nonempty]
-                new_ids = kids.reshape(-1)[nonempty]
-                groups.active[new_ids] = True
-                c_start, c_end = groups.start[new_ids], groups.end[new_ids]
-                rep_c, within_c = _expand(c_start, c_end - c_start)
-                point_group[c_start[rep_c] + within_c] = new_ids[rep_c]
+                new_ids = groups.add(c_start[nonempty], c_end[nonempty], child_lvl[nonempty],
+                                     child_code[nonempty])
+                rep_c, within_c = _expand(c_start[nonempty], (c_end - c_start)[nonempty])
+                point_group[c_start[nonempty][rep_c] + within_c] = new_ids[rep_c]
                 # Each entry of a parent -> one entry per non-empty quadrant.
                 order_p = np.argsort(parent_of, kind="stable")
                 par_sorted = parent_of[order_p]
@@ -499,17 +439,8 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
                 # the quadrant's own threshold (>= its parent's) cannot settle
                 # with it are bounded exactly for the quadrant.
                 n_err = s_err[rep_e]
-                q_thr = np.full(groups.start.size, np.inf, np.float32)
-                q_thr[new_ids] = error * _run_min(lum, c_start, c_end)
-                exact = n_err > q_thr[n_g]
-                if q_key is not None:
-                    # Quadrant bounds the coherence test computed: reuse them.
-                    key = n_g * n_nodes + n_node
-                    pos = np.minimum(np.searchsorted(q_key, key), q_key.size - 1)
-                    known = q_key[pos] == key
-                    n_err[known] = q_err[pos[known]]
-                    exact &= ~known
-                exact = np.flatnonzero(exact)
+                lum_new = _run_min(lum, c_start[nonempty], c_end[nonempty])
+                exact = np.flatnonzero(n_err > error * lum_new[child - new_ids[0]])
             if exact.size:
                 n_err[exact] = _group_errors(forest, groups, n_g[exact], n_node[exact], timer, visibility)
             with timer("cut_selection"):

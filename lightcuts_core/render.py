@@ -54,10 +54,6 @@ class RenderSettings:
     block_cuts: bool = False
     block_size: int = 8
     block_split_cut: int = 128
-    # A block also splits when, for more than this fraction of the points it
-    # would refine nodes at, their quadrant's own bound already meets the
-    # quadrant's threshold (blockcuts.refine_block_cuts); 0: off.
-    block_split_waste: float = 0.0
     # Invisible clusters (seed sec. 3.1): a view-independent, cached
     # visibility grid; nodes invisible from a point's cell get bound 0.
     # On by default: bench_extensions measured it faster on both scenes (README).
@@ -99,8 +95,6 @@ class RenderSettings:
             raise ValueError(f"vpl_clamp must be a finite distance >= 0 (0 = auto), got {self.vpl_clamp}")
         if self.block_split_cut < 1:
             raise ValueError(f"block_split_cut must be >= 1, got {self.block_split_cut}")
-        if not 0 <= self.block_split_waste < 1:
-            raise ValueError(f"block_split_waste must be in [0, 1), got {self.block_split_waste}")
         filter_weights(np.zeros((1, 2)), self.filter, self.filter_width)  # checks the name
         return self
 
@@ -379,8 +373,7 @@ class Renderer:
                 return i, refine_block_cuts(sub, sample_xy[idx], forest, scene, self.tracer,
                                             settings.error, settings.max_cut, self.offset_scale,
                                             block_size=settings.block_size,
-                                            split_cut=settings.block_split_cut, visibility=visibility,
-                                            split_waste=settings.block_split_waste or None)
+                                            split_cut=settings.block_split_cut, visibility=visibility)
             return i, refine_cuts(sub, forest, scene, self.tracer, settings.error,
                                   settings.max_cut, self.offset_scale, visibility=visibility,
                                   full_visibility=full_visibility)
