@@ -389,11 +389,13 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
             pulled = False
         with timer("cut_selection"):
             cut_size = parked.counts(n_groups) + np.bincount(e_g, minlength=n_groups)
-            want = (e_err > threshold[e_g]) & (cut_size[e_g] < max_cut)
+            over = e_err > threshold[e_g]
+            want = over & (cut_size[e_g] < max_cut)
 
-            # Coherence: a block still refining at split_cut nodes splits in 4.
-            wanting = np.bincount(e_g[want], minlength=n_groups) > 0
-            split = wanting & (groups.level > 0) & ((cut_size >= split_cut)
+            # Coherence: a block still refining at split_cut nodes (or whose
+            # cut is full) splits in 4, and so does an uneven one.
+            wanting = np.bincount(e_g[over], minlength=n_groups) > 0
+            split = wanting & (groups.level > 0) & ((cut_size >= min(split_cut, max_cut))
                                                     | (uneven & (cut_size >= min_cut_to_judge)))
         if split.any():
             with timer("cut_selection"):
@@ -493,17 +495,12 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
         counts = groups.end[pk_g] - groups.start[pk_g]
         by_off = np.argsort(pk_off)
         n_slots = pool.size
-        if (np.diff(pk_off[by_off]) == counts[by_off][:-1]).all() and counts.sum() == n_slots:
-            # The cut's slot ranges partition the pool (see _Pool): read it
-            # in order, each slot weighted by its entry's intensity.
-            node_of = np.repeat(pk_node[by_off], counts[by_off])
-            contrib = pool.data[:n_slots] * np.take(forest.intensity, node_of, axis=0)
-            pt = pool.pt[:n_slots]
-        else:  # (not expected: gather every entry's slots)
-            rep_, within = _expand(groups.start[pk_g], counts)
-            pt = groups.start[pk_g][rep_] + within
-            node_of = pk_node[rep_]
-            contrib = pool.data[pk_off[rep_] + within] * forest.intensity[node_of]
+        if not ((np.diff(pk_off[by_off]) == counts[by_off][:-1]).all() and counts.sum() == n_slots):
+            raise RuntimeError("block cuts: the final cut's slot ranges do not partition the pool")
+        # Read the pool in order, each slot weighted by its entry's intensity.
+        node_of = np.repeat(pk_node[by_off], counts[by_off])
+        contrib = pool.data[:n_slots] * np.take(forest.intensity, node_of, axis=0)
+        pt = pool.pt[:n_slots]
         radiance = np.stack([np.bincount(pt, weights=contrib[:, c], minlength=n_points) for c in range(3)],
                             axis=1)
         indirect = group_radiance(forest, pt, node_of, contrib, n_points)
