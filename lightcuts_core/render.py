@@ -54,6 +54,9 @@ class RenderSettings:
     block_cuts: bool = False
     block_size: int = 8
     block_split_cut: int = 128
+    # A block also splits when its darkest point's estimate is below this
+    # fraction of its mean (its threshold would be set by that point).
+    block_coherence: float = 0.5
     # Invisible clusters (seed sec. 3.1): a view-independent, cached
     # visibility grid; nodes invisible from a point's cell get bound 0.
     # On by default: bench_extensions measured it faster on both scenes (README).
@@ -95,6 +98,8 @@ class RenderSettings:
             raise ValueError(f"vpl_clamp must be a finite distance >= 0 (0 = auto), got {self.vpl_clamp}")
         if self.block_split_cut < 1:
             raise ValueError(f"block_split_cut must be >= 1, got {self.block_split_cut}")
+        if not 0 <= self.block_coherence <= 1:
+            raise ValueError(f"block_coherence must be in [0, 1], got {self.block_coherence}")
         filter_weights(np.zeros((1, 2)), self.filter, self.filter_width)  # checks the name
         return self
 
@@ -373,7 +378,8 @@ class Renderer:
                 return i, refine_block_cuts(sub, sample_xy[idx], forest, scene, self.tracer,
                                             settings.error, settings.max_cut, self.offset_scale,
                                             block_size=settings.block_size,
-                                            split_cut=settings.block_split_cut, visibility=visibility)
+                                            split_cut=settings.block_split_cut, visibility=visibility,
+                                            coherence=settings.block_coherence)
             return i, refine_cuts(sub, forest, scene, self.tracer, settings.error,
                                   settings.max_cut, self.offset_scale, visibility=visibility,
                                   full_visibility=full_visibility)

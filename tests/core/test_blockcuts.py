@@ -1,0 +1,97 @@
+"""Coherent block cuts (blockcuts.refine_block_cuts): the split rules keep
+Lightcuts' guarantee, whichever way the blocks end up split.
+
+The split rules under test: a block splits in 4 when its darkest point's
+estimate is below block_coherence x its mean (uneven), when its cut reaches
+block_split_cut nodes while still refining, and when its cut is full
+(max_cut) while some node is still above its threshold. On a split the
+quadrants inherit their parent's block bounds (valid for a subset of its
+points) and are bounded exactly only where that does not settle a node.
+"""
+
+import numpy as np
+import pytest
+
+from lightcuts_core import testscenes
+from lightcuts_core.render import Renderer, RenderSettings
+
+LUM = np.array([0.2126, 0.7152, 0.0722])
+
+# (block_size, block_split_cut, block_coherence): no split but full cuts,
+# splits by cut size (inherited bounds at every level), splits by unevenness
+# at every judged block, the defaults.
+SPLITS = {
+    "never": (8, 10 ** 6, 0.0),
+    "by_cut": (8, 8, 0.0),
+    "uneven": (8, 10 ** 6, 1.0),
+    "default": (RenderSettings.block_size, RenderSettings.block_split_cut, RenderSettings.block_coherence),
+}
+
+
+def _block(split, **kw):
+    size, split_cut, coherence = SPLITS[split]
+    return RenderSettings(block_cuts=True, block_size=size, block_split_cut=split_cut,
+                          block_coherence=coherence, visibility_grid=False, **kw)
+
+
+@pytest.fixture(scope="module")
+def mixed():
+    scene = testscenes.room_with_mixed_lights(n_omni=60, n_oriented=60, n_sun=8, n_sky=64, width=40, height=30)
+    renderer = Renderer(scene)
+    yield renderer, renderer.render(RenderSettings(reference=True))
+    renderer.close()
+
+
+@pytest.mark.parametrize("split", sorted(SPLITS))
+def test_error_zero_equals_reference(mixed, split):
+    renderer, reference = mixed
+    exact = renderer.render(_block(split, error=0.0, max_cut=10 ** 7))
+    scale = reference.radiance.max()
+    np.testing.assert_allclose(exact.radiance, reference.radiance, rtol=1e-5, atol=1e-6 * scale)
+
+
+@pytest.mark.parametrize("split", sorted(SPLITS))
+def test_pixel_error_within_its_cut_bound(mixed, split):
+    """|L - L_exact| <= the sum of the pixel's cut error bounds (inherited
+    bounds included), pixel by pixel, at the default error."""
+    renderer, reference = mixed
+    result = renderer.render(_block(split, max_cut=10 ** 7))
+    lum, ref = result.radiance @ LUM, reference.radiance @ LUM
+    with np.errstate(invalid="ignore"):
+        bound = np.where(np.isinf(result.error_bound), np.inf, result.error_bound * lum)
+    excess = np.abs(lum - ref) - bound
+    assert np.all(excess <= 1e-4 * np.maximum(ref, lum) + 1e-7), f"max excess {excess.max()}"
+
+
+def test_split_rules_split_as_documented(mixed):
+    renderer, _ = mixed
+    hit = renderer.render(_block("never", max_cut=10 ** 7)).alpha > 0
+    sizes = {s: renderer.render(_block(s, max_cut=10 ** 7)).block_size[hit] for s in ("never", "by_cut", "uneven")}
+    # No rule on: every point uses its 8x8 block's cut.
+    assert np.all(sizes["never"] == 8)
+    # split_cut 8 (below any cut of this scene's lights): down to pixels.
+    assert np.all(sizes["by_cut"] == 1)
+    # coherence 1: blocks split where their points' estimates differ, not everywhere.
+    assert (sizes["uneven"] < 8).mean() > 0.5
+    assert (sizes["uneven"] > 1).any()
+
+
+def test_a_full_block_cut_splits_down_to_pixels():
+    """A block whose cut reached max_cut while a node is still above its
+    threshold splits (to pixels, each then with its own full cut) rather
+    than sharing a full cut."""
+    scene = testscenes.room_with_point_lights(1000, 32, 24)
+    renderer = Renderer(scene)
+    result = renderer.render(RenderSettings(block_cuts=True, block_size=8, block_split_cut=10 ** 6,
+                                            block_coherence=0.0, max_cut=8, visibility_grid=False))
+    hit = result.alpha > 0
+    assert result.cut_size[hit].max() <= 8
+    assert np.all(result.block_size[hit] == 1)
+    renderer.close()
+
+
+def test_block_coherence_is_validated():
+    with pytest.raises(ValueError, match="block_coherence"):
+        RenderSettings(block_coherence=1.5).validate()
+    with pytest.raises(ValueError, match="block_coherence"):
+        RenderSettings(block_coherence=-0.1).validate()
