@@ -389,13 +389,14 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
             pulled = False
         with timer("cut_selection"):
             cut_size = parked.counts(n_groups) + np.bincount(e_g, minlength=n_groups)
-            over = e_err > threshold[e_g]
-            want = over & (cut_size[e_g] < max_cut)
+            want = (e_err > threshold[e_g]) & (cut_size[e_g] < max_cut)
 
-            # Coherence: a block still refining at split_cut nodes (or whose
-            # cut is full) splits in 4, and so does an uneven one.
-            wanting = np.bincount(e_g[over], minlength=n_groups) > 0
-            split = wanting & (groups.level > 0) & ((cut_size >= min(split_cut, max_cut))
+            # Coherence: a block still refining at split_cut nodes splits in
+            # 4, and so does an uneven one. (A block whose cut is full is
+            # done: its quadrants would inherit the full cut and could not
+            # refine it.)
+            wanting = np.bincount(e_g[want], minlength=n_groups) > 0
+            split = wanting & (groups.level > 0) & ((cut_size >= split_cut)
                                                     | (uneven & (cut_size >= min_cut_to_judge)))
         if split.any():
             with timer("cut_selection"):

@@ -3,8 +3,7 @@ Lightcuts' guarantee, whichever way the blocks end up split.
 
 The split rules under test: a block splits in 4 when its darkest point's
 estimate is below block_coherence x its mean (uneven), when its cut reaches
-block_split_cut nodes while still refining, and when its cut is full
-(max_cut) while some node is still above its threshold. On a split the
+block_split_cut nodes while still refining. On a split the
 quadrants inherit their parent's block bounds (valid for a subset of its
 points) and are bounded exactly only where that does not settle a node.
 """
@@ -74,20 +73,6 @@ def test_split_rules_split_as_documented(mixed):
     # coherence 1: blocks split where their points' estimates differ, not everywhere.
     assert (sizes["uneven"] < 8).mean() > 0.5
     assert (sizes["uneven"] > 1).any()
-
-
-def test_a_full_block_cut_splits_down_to_pixels():
-    """A block whose cut reached max_cut while a node is still above its
-    threshold splits (to pixels, each then with its own full cut) rather
-    than sharing a full cut."""
-    scene = testscenes.room_with_point_lights(1000, 32, 24)
-    renderer = Renderer(scene)
-    result = renderer.render(RenderSettings(block_cuts=True, block_size=8, block_split_cut=10 ** 6,
-                                            block_coherence=0.0, max_cut=8, visibility_grid=False))
-    hit = result.alpha > 0
-    assert result.cut_size[hit].max() <= 8
-    assert np.all(result.block_size[hit] == 1)
-    renderer.close()
 
 
 def test_block_coherence_is_validated():
