@@ -3,6 +3,7 @@
     python -m lightcuts_core.bench_extensions [--width 320 --height 240]
                                               [--ref-pixels 3000] [--scenes conference partitions]
                                               [--repeat N] [--modes plain "visibility grid" ...]
+                                              [--indirect] [--block KEY=VALUE ...]
 
 For the conference room (4,000 lights on its 24 fixtures) and a shadow-heavy
 room (2,000 lights, most behind partitions) it renders with plain Lightcuts,
@@ -12,6 +13,10 @@ and cached on disk: the first build is timed, later renders reuse it), the
 error percentiles against the exact reference on a fixed pixel subset and
 how many of its pixels are off by more than 10% (e.g. black pixels from a
 wrong mark of the sampled visibility grid).
+Other scenes: room (4,000 point lights), area (4,000 lights on area
+panels, oriented), cornell (Cornell box). --indirect adds VPLs (indirect
+light) to every mode. --block overrides block-cut settings of the modes
+with block cuts, e.g. --block block_size=4 block_coherence=0.8.
 Times are wall seconds and process CPU seconds (all threads) of this run;
 on a shared machine CPU time varies less. With --repeat N every mode is
 rendered N times, alternating, and the medians are printed. Compare ratios
@@ -50,21 +55,27 @@ def _scene(name, width, height):
         return testscenes.partition_room(2000, width, height)
     if name == "room":
         return testscenes.room_with_point_lights(4000, width, height)
+    if name == "area":
+        return testscenes.room_with_area_lights(4000, width, height)
+    if name == "cornell":
+        return testscenes.cornell_box(width=width, height=height)
     raise ValueError(f"unknown scene {name!r}")
 
 
-def run(scenes, width, height, ref_pixels, error, out=sys.stdout, repeat=1, modes=None):
+def run(scenes, width, height, ref_pixels, error, out=sys.stdout, repeat=1, modes=None, indirect=False,
+        block=None):
     cache_dir = tempfile.mkdtemp(prefix="lightcuts-bench-cache-")
     modes = list(MODES) if modes is None else modes
     print(f"# extensions benchmark at {width}x{height}, error {error}; reference on {ref_pixels} "
           f"pixels; visibility-grid cache in {cache_dir} (built fresh); each mode rendered "
-          f"{repeat}x, alternating, medians of wall and process CPU seconds", file=out)
+          f"{repeat}x, alternating, medians of wall and process CPU seconds"
+          f"{'; indirect light (VPLs)' if indirect else ''}{f'; block cuts {block}' if block else ''}", file=out)
     for name in scenes:
         scene = _scene(name, width, height)
         renderer = Renderer(scene)
         subset = pixel_subset(width, height, ref_pixels)
         xs, ys = subset[:, 0], subset[:, 1]
-        ref = renderer.render(RenderSettings(reference=True), pixels=subset)
+        ref = renderer.render(RenderSettings(reference=True, indirect=indirect), pixels=subset)
         lum_ref = ref.radiance[ys, xs] @ LUM
         lit = lum_ref > 1e-3 * np.median(lum_ref[lum_ref > 0])
         pre = {}
@@ -73,7 +84,9 @@ def run(scenes, width, height, ref_pixels, error, out=sys.stdout, repeat=1, mode
         last = {}
         for _ in range(repeat):
             for mode in modes:
-                settings = MODES[mode]
+                settings = dict(MODES[mode], indirect=indirect)
+                if settings.get("block_cuts") and block:
+                    settings.update(block)
                 if settings.get("visibility_grid") and renderer.visibility is None:
                     t0 = time.perf_counter()
                     renderer.visibility_grid(cache_dir)
@@ -112,9 +125,19 @@ def main(argv=None) -> int:
                         help="render every mode this many times, alternating (medians are printed)")
     parser.add_argument("--modes", nargs="+", default=None, choices=list(MODES),
                         help="the modes to run (default: all; the first is the baseline)")
+    parser.add_argument("--indirect", action="store_true", help="indirect light (VPLs) in every mode")
+    parser.add_argument("--block", nargs="+", default=[], metavar="KEY=VALUE",
+                        help="block-cut settings for the block modes (block_size, block_split_cut, "
+                             "block_coherence)")
     args = parser.parse_args(argv)
+    block = {}
+    for item in args.block:
+        key, _, value = item.partition("=")
+        if key not in ("block_size", "block_split_cut", "block_coherence"):
+            parser.error(f"--block: unknown setting {key!r}")
+        block[key] = float(value) if key == "block_coherence" else int(value)
     run(args.scenes, args.width, args.height, args.ref_pixels, args.error, repeat=args.repeat,
-        modes=args.modes)
+        modes=args.modes, indirect=args.indirect, block=block)
     return 0
 
 

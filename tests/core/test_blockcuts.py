@@ -1,11 +1,11 @@
 """Coherent block cuts (blockcuts.refine_block_cuts): the split rules keep
 Lightcuts' guarantee, whichever way the blocks end up split.
 
-The split rules under test: a block splits in 4 when its darkest point's
-estimate is below block_coherence x its mean (uneven), when its cut reaches
-block_split_cut nodes while still refining. On a split the
-quadrants inherit their parent's block bounds (valid for a subset of its
-points) and are bounded exactly only where that does not settle a node.
+The split rules under test: a block still refining splits in 4 when its
+darkest point's estimate is below block_coherence x its mean (uneven) or
+when its cut reaches block_split_cut nodes. On a split the quadrants
+inherit their parent's block bounds (valid for a subset of its points) and
+are bounded exactly only where that does not settle a node.
 """
 
 import numpy as np
