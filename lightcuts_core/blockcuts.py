@@ -25,7 +25,7 @@ import numpy as np
 
 from .bounds import BOUND_INFLATE, BOX_MARGIN, emitter_cos_ub
 from .lightcuts import (KINDS, LUM, CutResult, LightForest, _error_bounds, _gather_kind, _limit_to_budget,
-                        _refine_tables, _rowdot, apply_invisibility, group_radiance)
+                        _refine_tables, _rowdot, group_radiance)
 from .shadow import shadow_offset
 from .timing import PhaseTimer
 
@@ -33,6 +33,7 @@ INV_PI = np.float32(1 / np.pi)
 INV_2PI = np.float32(0.5 / np.pi)
 CONE_DEFLATE = np.float32(1e-5)  # float32 slack on cones measured from the points
 LOBE_INFLATE = np.float32(1 + 1e-6)
+BLOCK_CELLS = 4  # a block uses the visibility grid if its points lie in at most this many cells
 
 
 def _morton2(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -112,12 +113,42 @@ class _Groups:
         g["n_max"] = np.maximum.reduceat(np.where(glossy, expo, 0), run).astype(np.float32)
         g["n_min"] = np.where(np.isinf(g["n_min"]), 0, g["n_min"]).astype(np.float32)
         if self.point_cell is not None:
-            # A block uses the visibility grid only if it lies in one cell.
-            cell = self.point_cell[idx]
-            lo, hi = np.minimum.reduceat(cell, run), np.maximum.reduceat(cell, run)
-            g["cell"] = np.where(lo == hi, lo, -1).astype(np.int32)
+            g["cells"] = _block_cells(self.point_cell[idx], rep, start.size)
         for key, value in g.items():
             self.geom[key] = np.concatenate([self.geom[key], value]) if key in self.geom else value
+
+
+def _block_cells(cell, run, n_runs):
+    """(G, BLOCK_CELLS) int32: the distinct visibility-grid cells of the
+    points of each run (cell (N,) per point, run (N,) its run), padded with
+    the run's first cell; all -1 (nothing is invisible) for a run with more
+    distinct cells than BLOCK_CELLS."""
+    order = np.lexsort((cell, run))
+    r, c = run[order], cell[order]
+    first = np.r_[True, (r[1:] != r[:-1]) | (c[1:] != c[:-1])]
+    r, c = r[first], c[first]
+    n_distinct = np.bincount(r, minlength=n_runs)
+    rank = np.arange(r.size) - np.r_[0, np.cumsum(n_distinct)[:-1]][r]
+    out = np.full((n_runs, BLOCK_CELLS), -1, np.int32)
+    keep = rank < BLOCK_CELLS
+    out[r[keep], rank[keep]] = c[keep]
+    pad = np.arange(BLOCK_CELLS)[None, :] >= n_distinct[:, None]
+    out = np.where(pad, out[:, :1], out)
+    out[n_distinct > BLOCK_CELLS] = -1
+    return out
+
+
+def _block_invisibility(err, grid, groups, g, nodes):
+    """apply_invisibility for blocks: a node is invisible from a block when
+    it is from every cell its points lie in (err (E,) set to 0 in place)."""
+    cells = groups.geom["cells"][g]
+    inv = np.flatnonzero(grid.invisible(cells[:, 0], nodes))
+    for j in range(1, BLOCK_CELLS):  # a loop over a block's cells (<= BLOCK_CELLS)
+        if inv.size == 0:
+            break
+        inv = inv[grid.invisible(cells[inv, j], nodes[inv])]
+    err[inv] = 0
+    return err
 
 
 def group_upper_bound_mg(kind, geom, g, bbox_min, bbox_max, cone_axis=None, cone_cos=None, min_d2=None):
@@ -181,7 +212,7 @@ def _group_errors(forest: LightForest, groups: _Groups, g, nodes, timer, visibil
                                  nodes[one], timer)
         if one.size == g.size:
             if visibility is not None:
-                apply_invisibility(err, visibility, groups.geom["cell"][g], nodes)
+                _block_invisibility(err, visibility, groups, g, nodes)
             return err
     with timer("cut_selection"):
         inner = np.flatnonzero(~forest.leaf[nodes] & ~single)
@@ -200,7 +231,7 @@ def _group_errors(forest: LightForest, groups: _Groups, g, nodes, timer, visibil
                 e = (ub * forest.intensity[nd]) @ LUM
             err[sel] = np.where(np.isnan(e), np.inf, e)
         if visibility is not None:
-            apply_invisibility(err, visibility, groups.geom["cell"][g], nodes)
+            _block_invisibility(err, visibility, groups, g, nodes)
     return err
 
 
@@ -401,7 +432,7 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
         if split.any():
             with timer("cut_selection"):
                 # All entries of the split blocks (frontier and parked) go to
-                # the quadrants, with errors bounded for the quadrants.
+                # the quadrants (with their parent's bounds, see below).
                 in_split = split[e_g]
                 p_g, p_node, p_err, p_off = parked.remove(lambda g_, n_, err_: split[g_])
                 s_g = np.r_[e_g[in_split], p_g]

@@ -80,3 +80,37 @@ def test_block_coherence_is_validated():
         RenderSettings(block_coherence=1.5).validate()
     with pytest.raises(ValueError, match="block_coherence"):
         RenderSettings(block_coherence=-0.1).validate()
+
+
+def test_block_uses_the_grid_only_where_every_cell_says_invisible():
+    """A node is invisible from a block when it is invisible from every
+    visibility-grid cell of the block's points (at most BLOCK_CELLS cells;
+    a block over more cells, or with a point outside the grid, culls
+    nothing)."""
+    from types import SimpleNamespace
+
+    from lightcuts_core import blockcuts as bc
+
+    k = bc.BLOCK_CELLS
+    # runs: one cell; two cells; k + 1 cells; a point outside the grid (-1)
+    cell = np.array([3, 3, 3] + [1, 2, 1] + list(range(k + 1)) + [0, -1], np.int32)
+    run = np.repeat(np.arange(4), [3, 3, k + 1, 2])
+    cells = bc._block_cells(cell, run, 4)
+    assert cells.shape == (4, k)
+    assert set(cells[0]) == {3} and set(cells[1]) == {1, 2} and np.all(cells[2] == -1)
+    assert set(cells[3]) == {0, -1}
+
+    marks = np.zeros((k + 1, 2), bool)  # marks[cell, node]: node invisible from cell
+    marks[:, 0] = True                  # node 0: invisible from every cell
+    marks[1, 1] = True                  # node 1: from cell 1 only
+
+    class Grid:
+        def invisible(self, c, n):
+            c = np.asarray(c)
+            return np.where(c >= 0, marks[np.maximum(c, 0), n], False)
+
+    groups = SimpleNamespace(geom={"cells": cells})
+    g = np.array([0, 1, 2, 3, 0, 1])
+    nodes = np.array([0, 0, 0, 0, 1, 1])
+    err = bc._block_invisibility(np.ones(6, np.float32), Grid(), groups, g, nodes)
+    np.testing.assert_array_equal(err, [0, 0, 1, 1, 1, 1])
