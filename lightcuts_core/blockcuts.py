@@ -1,6 +1,6 @@
 """Coherent block cuts (De Bodt & Dutre 2008, sec. 3.2).
 
-The image is split into blocks (16x16 pixels by default). One cut serves
+The image is split into blocks (4x4 pixels by default). One cut serves
 every shading point of a block: a node's error bound is computed once for the
 whole block (``group_upper_bound_mg``: a bound over the block's box of
 positions and cones of normals and mirror directions) and the block's cut is
@@ -8,15 +8,30 @@ refined until every node's bound is at most ``error`` times the *smallest*
 estimate among the block's points, so Walter's criterion holds at every point.
 Every point still evaluates every node of its cut with its own shading and
 shadow ray, so the error guarantee of Lightcuts is kept (unlike Walter's
-reconstruction cuts). A block that is no longer coherent -- its cut reached
-``split_cut`` nodes while still refining -- is split into its 4 quadrants,
-which inherit its cut (with their own, tighter bounds), down to single
-pixels.
+reconstruction cuts). A block that is no longer coherent -- while still
+refining, its darkest point's estimate is below ``coherence`` times its mean
+(its threshold would be set by that point for all the others), or its cut
+reached ``split_cut`` nodes -- is split into its 4 quadrants, down to single
+pixels. The quadrants inherit its cut and its block bounds (a bound over a
+block holds for any subset of its points); only the nodes that the
+quadrant's own threshold cannot settle with the inherited bound are bounded
+again for the quadrant, as plain Lightcuts bounds a child by its parent's
+bound times the intensity ratio (``LightForest.parent_ratio``).
+
+With the visibility grid, a node is invisible from a block when it is
+invisible from every grid cell of the block's points (up to BLOCK_CELLS).
 
 Points are processed in Morton (Z) order of their pixel coordinates, so every
 quadtree block is a contiguous run of points; per-point estimates M*G*V of a
 block's cut node live in a pool, block-contiguous, and a quadrant's slice is
-a sub-slice of its parent's.
+a sub-slice of its parent's. The running estimate that sets the thresholds
+is kept in luminance only.
+
+Measured (bench_extensions, 320x240, error 0.02, 1 thread): 4x4 blocks,
+coherence 0.8 and no split by cut size render 12-45% faster than plain
+Lightcuts for a 4-14% larger average cut; splitting by cut size (the former
+split_cut 128) costs more than the smaller cut saves, because a quadrant
+inherits its parent's cut size and splits again, down to single pixels.
 """
 
 from __future__ import annotations
@@ -328,14 +343,15 @@ def _run_min(values, start, end):
 
 
 def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, error: float = 0.02,
-                      max_cut: int = 1000, offset_scale: float | None = None, block_size: int = 16,
-                      split_cut: int | None = None, coherence: float = 0.5,
+                      max_cut: int = 1000, offset_scale: float | None = None, block_size: int = 4,
+                      split_cut: int | None = None, coherence: float = 0.8,
                       min_cut_to_judge: int = 16, visibility=None) -> CutResult:
     """Lightcuts with coherent block cuts for P shading points with pixel
     coordinates pixel_xy (P,2) int. A block still refining is split in 4 when
-    its cut reaches split_cut nodes (default 128), or, once its cut has
+    its cut reaches split_cut nodes (default 1000), or, once its cut has
     min_cut_to_judge nodes, when its darkest point's estimate is below
-    `coherence` times the block's mean. Returns per-point results in the input order; timings include
+    `coherence` times the block's mean. A block whose cut is full (max_cut)
+    is done. Returns per-point results in the input order; timings include
     'block_size' (P,) in CutResult.timings['block_size'] (the side of the
     block whose cut each point used)."""
     timings: dict = {}
@@ -346,7 +362,7 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
     offset_scale = np.float32(offset_scale)
     max_cut = max(int(max_cut), len(forest.roots))
     if split_cut is None:
-        split_cut = 128
+        split_cut = 1000
     if n_points == 0:
         z = np.zeros(0)
         res = CutResult(np.zeros((0, 3)), z.astype(np.int32), z.astype(np.int32), z, timings)

@@ -49,14 +49,14 @@ class RenderSettings:
     seed: int = 0
     reference: bool = False
     # Coherent block cuts (De Bodt & Dutre 2008, sec. 3.2): one cut per
-    # block_size x block_size pixels, split in 4 when no longer coherent.
-    # Off by default: bench_extensions measured it slower here (README).
+    # block_size x block_size pixels, split in 4 when no longer coherent:
+    # when, still refining, its darkest point's estimate is below
+    # block_coherence x its mean, or its cut reached block_split_cut nodes.
+    # Off by default (see README).
     block_cuts: bool = False
-    block_size: int = 8
-    block_split_cut: int = 128
-    # A block also splits when its darkest point's estimate is below this
-    # fraction of its mean (its threshold would be set by that point).
-    block_coherence: float = 0.5
+    block_size: int = 4
+    block_split_cut: int = 1000
+    block_coherence: float = 0.8
     # Invisible clusters (seed sec. 3.1): a view-independent, cached
     # visibility grid; nodes invisible from a point's cell get bound 0.
     # On by default: bench_extensions measured it faster on both scenes (README).
