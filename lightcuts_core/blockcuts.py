@@ -27,9 +27,11 @@ block's cut node live in a pool, block-contiguous, and a quadrant's slice is
 a sub-slice of its parent's. The running estimate that sets the thresholds
 is kept in luminance only.
 
-Measured (bench_extensions, 320x240, error 0.02, 1 thread): 4x4 blocks,
-coherence 0.8 and no split by cut size render 12-45% faster than plain
-Lightcuts for a 4-14% larger average cut; splitting by cut size (the former
+Measured (bench_extensions, 320x240, error 0.02): 4x4 blocks, coherence
+0.8 and no split by cut size render 15-40% faster than plain Lightcuts on
+the room, area-light room, partitions, conference and Cornell box (VPLs)
+scenes, for a 4-14% larger average cut, and 8-23% faster with the
+visibility grid than the grid alone; splitting by cut size (the former
 split_cut 128) costs more than the smaller cut saves, because a quadrant
 inherits its parent's cut size and splits again, down to single pixels.
 """
