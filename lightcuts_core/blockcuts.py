@@ -1,6 +1,6 @@
 """Coherent block cuts (De Bodt & Dutre 2008, sec. 3.2).
 
-The image is split into blocks (16x16 pixels by default). One cut serves
+The image is split into blocks (4x4 pixels by default). One cut serves
 every shading point of a block: a node's error bound is computed once for the
 whole block (``group_upper_bound_mg``: a bound over the block's box of
 positions and cones of normals and mirror directions) and the block's cut is
@@ -8,15 +8,32 @@ refined until every node's bound is at most ``error`` times the *smallest*
 estimate among the block's points, so Walter's criterion holds at every point.
 Every point still evaluates every node of its cut with its own shading and
 shadow ray, so the error guarantee of Lightcuts is kept (unlike Walter's
-reconstruction cuts). A block that is no longer coherent -- its cut reached
-``split_cut`` nodes while still refining -- is split into its 4 quadrants,
-which inherit its cut (with their own, tighter bounds), down to single
-pixels.
+reconstruction cuts). A block that is no longer coherent -- while still
+refining, its darkest point's estimate is below ``coherence`` times its mean
+(its threshold would be set by that point for all the others), or its cut
+reached ``split_cut`` nodes -- is split into its 4 quadrants, down to single
+pixels. The quadrants inherit its cut and its block bounds (a bound over a
+block holds for any subset of its points); only the nodes that the
+quadrant's own threshold cannot settle with the inherited bound are bounded
+again for the quadrant, as plain Lightcuts bounds a child by its parent's
+bound times the intensity ratio (``LightForest.parent_ratio``).
+
+With the visibility grid, a node is invisible from a block when it is
+invisible from every grid cell of the block's points (up to BLOCK_CELLS).
 
 Points are processed in Morton (Z) order of their pixel coordinates, so every
 quadtree block is a contiguous run of points; per-point estimates M*G*V of a
 block's cut node live in a pool, block-contiguous, and a quadrant's slice is
-a sub-slice of its parent's.
+a sub-slice of its parent's. The running estimate that sets the thresholds
+is kept in luminance only.
+
+Measured (bench_extensions, 320x240, error 0.02): 4x4 blocks, coherence
+0.8 and no split by cut size render 15-40% faster than plain Lightcuts on
+the room, area-light room, partitions, conference and Cornell box (VPLs)
+scenes, for a 4-14% larger average cut, and 8-23% faster with the
+visibility grid than the grid alone; splitting by cut size (the former
+split_cut 128) costs more than the smaller cut saves, because a quadrant
+inherits its parent's cut size and splits again, down to single pixels.
 """
 
 from __future__ import annotations
@@ -25,7 +42,7 @@ import numpy as np
 
 from .bounds import BOUND_INFLATE, BOX_MARGIN, emitter_cos_ub
 from .lightcuts import (KINDS, LUM, CutResult, LightForest, _error_bounds, _gather_kind, _limit_to_budget,
-                        apply_invisibility, group_radiance)
+                        _refine_tables, _rowdot, group_radiance)
 from .shadow import shadow_offset
 from .timing import PhaseTimer
 
@@ -33,6 +50,7 @@ INV_PI = np.float32(1 / np.pi)
 INV_2PI = np.float32(0.5 / np.pi)
 CONE_DEFLATE = np.float32(1e-5)  # float32 slack on cones measured from the points
 LOBE_INFLATE = np.float32(1 + 1e-6)
+BLOCK_CELLS = 4  # a block uses the visibility grid if its points lie in at most this many cells
 
 
 def _morton2(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -112,12 +130,42 @@ class _Groups:
         g["n_max"] = np.maximum.reduceat(np.where(glossy, expo, 0), run).astype(np.float32)
         g["n_min"] = np.where(np.isinf(g["n_min"]), 0, g["n_min"]).astype(np.float32)
         if self.point_cell is not None:
-            # A block uses the visibility grid only if it lies in one cell.
-            cell = self.point_cell[idx]
-            lo, hi = np.minimum.reduceat(cell, run), np.maximum.reduceat(cell, run)
-            g["cell"] = np.where(lo == hi, lo, -1).astype(np.int32)
+            g["cells"] = _block_cells(self.point_cell[idx], rep, start.size)
         for key, value in g.items():
             self.geom[key] = np.concatenate([self.geom[key], value]) if key in self.geom else value
+
+
+def _block_cells(cell, run, n_runs):
+    """(G, BLOCK_CELLS) int32: the distinct visibility-grid cells of the
+    points of each run (cell (N,) per point, run (N,) its run), padded with
+    the run's first cell; all -1 (nothing is invisible) for a run with more
+    distinct cells than BLOCK_CELLS."""
+    order = np.lexsort((cell, run))
+    r, c = run[order], cell[order]
+    first = np.r_[True, (r[1:] != r[:-1]) | (c[1:] != c[:-1])]
+    r, c = r[first], c[first]
+    n_distinct = np.bincount(r, minlength=n_runs)
+    rank = np.arange(r.size) - np.r_[0, np.cumsum(n_distinct)[:-1]][r]
+    out = np.full((n_runs, BLOCK_CELLS), -1, np.int32)
+    keep = rank < BLOCK_CELLS
+    out[r[keep], rank[keep]] = c[keep]
+    pad = np.arange(BLOCK_CELLS)[None, :] >= n_distinct[:, None]
+    out = np.where(pad, out[:, :1], out)
+    out[n_distinct > BLOCK_CELLS] = -1
+    return out
+
+
+def _block_invisibility(err, grid, groups, g, nodes):
+    """apply_invisibility for blocks: a node is invisible from a block when
+    it is from every cell its points lie in (err (E,) set to 0 in place)."""
+    cells = groups.geom["cells"][g]
+    inv = np.flatnonzero(grid.invisible(cells[:, 0], nodes))
+    for j in range(1, BLOCK_CELLS):  # a loop over a block's cells (<= BLOCK_CELLS)
+        if inv.size == 0:
+            break
+        inv = inv[grid.invisible(cells[inv, j], nodes[inv])]
+    err[inv] = 0
+    return err
 
 
 def group_upper_bound_mg(kind, geom, g, bbox_min, bbox_max, cone_axis=None, cone_cos=None, min_d2=None):
@@ -181,7 +229,7 @@ def _group_errors(forest: LightForest, groups: _Groups, g, nodes, timer, visibil
                                  nodes[one], timer)
         if one.size == g.size:
             if visibility is not None:
-                apply_invisibility(err, visibility, groups.geom["cell"][g], nodes)
+                _block_invisibility(err, visibility, groups, g, nodes)
             return err
     with timer("cut_selection"):
         inner = np.flatnonzero(~forest.leaf[nodes] & ~single)
@@ -200,7 +248,7 @@ def _group_errors(forest: LightForest, groups: _Groups, g, nodes, timer, visibil
                 e = (ub * forest.intensity[nd]) @ LUM
             err[sel] = np.where(np.isnan(e), np.inf, e)
         if visibility is not None:
-            apply_invisibility(err, visibility, groups.geom["cell"][g], nodes)
+            _block_invisibility(err, visibility, groups, g, nodes)
     return err
 
 
@@ -251,19 +299,31 @@ class _ParkedBlocks:
 
 
 class _Pool:
-    """Growable (n,3) float32 store of per-point M*G*V, block-contiguous."""
+    """Growable (n,3) float32 store of per-point M*G*V, block-contiguous,
+    with the point of every slot (pt (n,) int32).
+
+    Every slot belongs to one cut entry at a time: a refined node hands its
+    slots to the child that shares its representative, the other child gets
+    new ones, and a split block hands each quadrant its sub-range. So the
+    final cut's slot ranges partition the pool."""
 
     def __init__(self, capacity):
         self.data = np.zeros((max(capacity, 16), 3), np.float32)
+        self.pt = np.zeros(max(capacity, 16), np.int32)
         self.size = 0
 
-    def append(self, values):
+    def append(self, values, pt):
         n = values.shape[0]
         if self.size + n > self.data.shape[0]:
-            grown = np.zeros((max(2 * self.data.shape[0], self.size + n), 3), np.float32)
+            cap = max(2 * self.data.shape[0], self.size + n)
+            grown = np.zeros((cap, 3), np.float32)
             grown[: self.size] = self.data[: self.size]
             self.data = grown
+            grown_pt = np.zeros(cap, np.int32)
+            grown_pt[: self.size] = self.pt[: self.size]
+            self.pt = grown_pt
         self.data[self.size: self.size + n] = values
+        self.pt[self.size: self.size + n] = pt
         self.size += n
         return self.size - n
 
@@ -277,15 +337,23 @@ def _expand(start, count):
     return rep, within
 
 
+def _run_min(values, start, end):
+    """Min of values over runs [start, end) (non-empty, any order)."""
+    padded = np.r_[values, 0]
+    idx = np.stack([start, end], axis=1).reshape(-1)
+    return np.minimum.reduceat(padded, idx)[::2]
+
+
 def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, error: float = 0.02,
-                      max_cut: int = 1000, offset_scale: float | None = None, block_size: int = 16,
-                      split_cut: int | None = None, coherence: float = 0.5,
+                      max_cut: int = 1000, offset_scale: float | None = None, block_size: int = 4,
+                      split_cut: int | None = None, coherence: float = 0.8,
                       min_cut_to_judge: int = 16, visibility=None) -> CutResult:
     """Lightcuts with coherent block cuts for P shading points with pixel
     coordinates pixel_xy (P,2) int. A block still refining is split in 4 when
-    its cut reaches split_cut nodes (default 128), or, once its cut has
+    its cut reaches split_cut nodes (default 1000), or, once its cut has
     min_cut_to_judge nodes, when its darkest point's estimate is below
-    `coherence` times the block's mean. Returns per-point results in the input order; timings include
+    `coherence` times the block's mean. A block whose cut is full (max_cut)
+    is done. Returns per-point results in the input order; timings include
     'block_size' (P,) in CutResult.timings['block_size'] (the side of the
     block whose cut each point used)."""
     timings: dict = {}
@@ -296,7 +364,7 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
     offset_scale = np.float32(offset_scale)
     max_cut = max(int(max_cut), len(forest.roots))
     if split_cut is None:
-        split_cut = 128
+        split_cut = 1000
     if n_points == 0:
         z = np.zeros(0)
         res = CutResult(np.zeros((0, 3)), z.astype(np.int32), z.astype(np.int32), z, timings)
@@ -329,13 +397,12 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
     pt = (groups.start[e_g][rep_] + within).astype(np.int32)
     mgv = _gather_kind(forest, scene, pts, pt, e_node[rep_], tracer, offset_scale, timer, stats_rays, n_points)
     with timer("cut_selection"):
-        base = pool.append(mgv)
+        base = pool.append(mgv, pt)
         counts = groups.end[e_g] - groups.start[e_g]
         e_off = base + np.r_[0, np.cumsum(counts)[:-1]]
-        estimate = np.zeros((n_points, 3), np.float64)
-        est0 = mgv * forest.intensity[e_node[rep_]]
-        for c in range(3):
-            estimate[:, c] = np.bincount(pt, weights=est0[:, c], minlength=n_points)
+        # Running estimate per point, in luminance (the threshold needs no more).
+        ilum = _refine_tables(forest).ilum
+        lum = np.bincount(pt, weights=_rowdot(mgv, np.take(ilum, e_node[rep_], axis=0)), minlength=n_points)
     e_err = _group_errors(forest, groups, e_g, e_node, timer, visibility)
 
     parked = _ParkedBlocks()
@@ -345,7 +412,6 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
         with timer("cut_selection"):
             n_groups = groups.start.size
             # Threshold of a block: error x the smallest estimate of its points.
-            lum = estimate @ LUM.astype(np.float64)
             act = np.flatnonzero(groups.active)
             act = act[np.argsort(groups.start[act])]
             threshold = np.full(n_groups, np.inf, np.float32)
@@ -374,18 +440,22 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
             cut_size = parked.counts(n_groups) + np.bincount(e_g, minlength=n_groups)
             want = (e_err > threshold[e_g]) & (cut_size[e_g] < max_cut)
 
-            # Coherence: a block still refining at split_cut nodes splits in 4.
+            # Coherence: a block still refining at split_cut nodes splits in
+            # 4, and so does an uneven one. (A block whose cut is full is
+            # done: its quadrants would inherit the full cut and could not
+            # refine it.)
             wanting = np.bincount(e_g[want], minlength=n_groups) > 0
             split = wanting & (groups.level > 0) & ((cut_size >= split_cut)
                                                     | (uneven & (cut_size >= min_cut_to_judge)))
         if split.any():
             with timer("cut_selection"):
                 # All entries of the split blocks (frontier and parked) go to
-                # the quadrants, with errors bounded for the quadrants.
+                # the quadrants (with their parent's bounds, see below).
                 in_split = split[e_g]
-                p_g, p_node, _, p_off = parked.remove(lambda g_, n_, err_: split[g_])
+                p_g, p_node, p_err, p_off = parked.remove(lambda g_, n_, err_: split[g_])
                 s_g = np.r_[e_g[in_split], p_g]
                 s_node = np.r_[e_node[in_split], p_node]
+                s_err = np.r_[e_err[in_split], p_err]
                 s_off = np.r_[e_off[in_split], p_off]
                 e_g, e_node, e_err, e_off = e_g[~in_split], e_node[~in_split], e_err[~in_split], e_off[~in_split]
                 parents = np.flatnonzero(split)
@@ -416,7 +486,15 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
                 n_g = child
                 n_node = s_node[rep_e]
                 n_off = s_off[rep_e] + (groups.start[child] - groups.start[s_g[rep_e]])
-            n_err = _group_errors(forest, groups, n_g, n_node, timer, visibility)
+                # A quadrant's points are some of its parent's: the parent's
+                # block bound holds for them (inherited). Only entries that
+                # the quadrant's own threshold (>= its parent's) cannot settle
+                # with it are bounded exactly for the quadrant.
+                n_err = s_err[rep_e]
+                lum_new = _run_min(lum, c_start[nonempty], c_end[nonempty])
+                exact = np.flatnonzero(n_err > error * lum_new[child - new_ids[0]])
+            if exact.size:
+                n_err[exact] = _group_errors(forest, groups, n_g[exact], n_node[exact], timer, visibility)
             with timer("cut_selection"):
                 e_g = np.r_[e_g, n_g]
                 e_node = np.r_[e_node, n_node].astype(np.int32)
@@ -425,7 +503,8 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
             continue
 
         with timer("cut_selection"):
-            if want.any():
+            # (only blocks that could exceed max_cut need the budget)
+            if want.any() and (cut_size + np.bincount(e_g, minlength=n_groups) > max_cut).any():
                 want = _limit_to_budget(want, e_g, e_err, max_cut - cut_size, n_groups)
             keep = ~want
             parked.add(e_g[keep], e_node[keep], e_err[keep], e_off[keep])
@@ -443,11 +522,10 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
         o_mgv = _gather_kind(forest, scene, pts, pt, other[rep_], tracer, offset_scale, timer,
                              stats_rays, n_points)
         with timer("cut_selection"):
-            base = pool.append(o_mgv)
+            base = pool.append(o_mgv, pt)
             o_off = base + np.r_[0, np.cumsum(counts)[:-1]]
-            delta = (o_mgv - parent_mgv) * forest.intensity[other[rep_]]
-            for c in range(3):
-                estimate[:, c] += np.bincount(pt, weights=delta[:, c], minlength=n_points)
+            lum += np.bincount(pt, weights=_rowdot(o_mgv - parent_mgv, np.take(ilum, other[rep_], axis=0)),
+                               minlength=n_points)
             e_g = np.repeat(r_g, 2)
             e_node = np.stack([shared, other], axis=1).reshape(-1).astype(np.int32)
             e_off = np.stack([r_off, o_off], axis=1).reshape(-1)
@@ -465,12 +543,17 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
     with timer("shading"):
         pk_g, pk_node, pk_err, pk_off = parked.arrays()
         counts = groups.end[pk_g] - groups.start[pk_g]
-        rep_, within = _expand(groups.start[pk_g], counts)
-        pt = groups.start[pk_g][rep_] + within
-        contrib = pool.data[pk_off[rep_] + within] * forest.intensity[pk_node[rep_]]
+        by_off = np.argsort(pk_off)
+        n_slots = pool.size
+        if not ((np.diff(pk_off[by_off]) == counts[by_off][:-1]).all() and counts.sum() == n_slots):
+            raise RuntimeError("block cuts: the final cut's slot ranges do not partition the pool")
+        # Read the pool in order, each slot weighted by its entry's intensity.
+        node_of = np.repeat(pk_node[by_off], counts[by_off])
+        contrib = pool.data[:n_slots] * np.take(forest.intensity, node_of, axis=0)
+        pt = pool.pt[:n_slots]
         radiance = np.stack([np.bincount(pt, weights=contrib[:, c], minlength=n_points) for c in range(3)],
                             axis=1)
-        indirect = group_radiance(forest, pt, pk_node[rep_], contrib, n_points)
+        indirect = group_radiance(forest, pt, node_of, contrib, n_points)
         n_groups = groups.start.size
         cut_g = np.bincount(pk_g, minlength=n_groups)
         err_g = np.bincount(pk_g, weights=pk_err, minlength=n_groups)

@@ -50,11 +50,14 @@ class RenderSettings:
     seed: int = 0
     reference: bool = False
     # Coherent block cuts (De Bodt & Dutre 2008, sec. 3.2): one cut per
-    # block_size x block_size pixels, split in 4 when no longer coherent.
-    # Off by default: bench_extensions measured it slower here (README).
+    # block_size x block_size pixels, split in 4 when no longer coherent:
+    # when, still refining, its darkest point's estimate is below
+    # block_coherence x its mean, or its cut reached block_split_cut nodes.
+    # Off by default (see README).
     block_cuts: bool = False
-    block_size: int = 8
-    block_split_cut: int = 128
+    block_size: int = 4
+    block_split_cut: int = 1000
+    block_coherence: float = 0.8
     # Invisible clusters (seed sec. 3.1): a view-independent, cached
     # visibility grid; nodes invisible from a point's cell get bound 0.
     # On by default: bench_extensions measured it faster on both scenes (README).
@@ -96,6 +99,8 @@ class RenderSettings:
             raise ValueError(f"vpl_clamp must be a finite distance >= 0 (0 = auto), got {self.vpl_clamp}")
         if self.block_split_cut < 1:
             raise ValueError(f"block_split_cut must be >= 1, got {self.block_split_cut}")
+        if not 0 <= self.block_coherence <= 1:
+            raise ValueError(f"block_coherence must be in [0, 1], got {self.block_coherence}")
         filter_weights(np.zeros((1, 2)), self.filter, self.filter_width)  # checks the name
         return self
 
@@ -395,7 +400,8 @@ class Renderer:
                 return i, refine_block_cuts(sub, sample_xy[idx], forest, scene, self.tracer,
                                             settings.error, settings.max_cut, self.offset_scale,
                                             block_size=settings.block_size,
-                                            split_cut=settings.block_split_cut, visibility=visibility)
+                                            split_cut=settings.block_split_cut, visibility=visibility,
+                                            coherence=settings.block_coherence)
             return i, refine_cuts(sub, forest, scene, self.tracer, settings.error,
                                   settings.max_cut, self.offset_scale, visibility=visibility,
                                   full_visibility=full_visibility)
