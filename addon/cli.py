@@ -53,7 +53,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resolution-percentage", type=int, help="override the resolution percentage")
     p.add_argument("--phases", action="store_true", help="also print the time of every phase")
     p.add_argument("--block-cuts", choices=("on", "off"),
-                   help="coherent block cuts (seed sec. 3.2; default: the file's, off)")
+                   help="coherent block cuts (seed sec. 3.2; default: the file's, on in new files)")
     p.add_argument("--lower-bounds", choices=("on", "off"),
                    help="shaft-culling lower bounds (seed sec. 3.1; default: the file's, off)")
     p.add_argument("--visibility-grid", choices=("on", "off"),

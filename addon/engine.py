@@ -29,6 +29,7 @@ def make_settings(props):
         tile_size=int(props.tile_size), threads=int(props.threads) or None,
         seed=int(props.seed), block_cuts=bool(props.use_block_cuts),
         block_size=int(props.block_size), block_split_cut=int(props.block_split_cut),
+        block_coherence=float(props.block_coherence),
         visibility_grid=bool(props.use_visibility_grid),
         lower_bounds=bool(props.use_lower_bounds) and not bool(props.use_block_cuts),
         indirect=bool(props.use_indirect), indirect_bounces=int(props.indirect_bounces),

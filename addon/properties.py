@@ -52,12 +52,12 @@ class LightcutsRenderSettings(bpy.types.PropertyGroup):
         description="One cut per block of pixels, its error bounded for the whole block at "
                     "once; a block that is no longer coherent splits in 4 (every pixel still "
                     "shades every node of its cut with its own shadow rays)",
-        default=False)
+        default=True)
     block_size: EnumProperty(
         name="Block Size",
         description="Side of the largest block, in pixels",
         items=[(str(n), f"{n} px", f"{n} x {n} pixels") for n in (2, 4, 8, 16, 32)],
-        default="8")
+        default="4")
     use_visibility_grid: BoolProperty(
         name="Visibility Grid",
         description="Preprocess a view-independent grid of light clusters invisible from each "
@@ -93,7 +93,12 @@ class LightcutsRenderSettings(bpy.types.PropertyGroup):
     block_split_cut: IntProperty(
         name="Split at Cut",
         description="A block still refining with this many nodes in its cut splits in 4",
-        default=128, min=1, soft_max=1000)
+        default=1000, min=1, soft_max=1000)
+    block_coherence: FloatProperty(
+        name="Coherence",
+        description="A block still refining splits in 4 when its darkest pixel's estimate is "
+                    "below this fraction of the block's mean (1: always split, 0: never)",
+        default=0.8, min=0.0, max=1.0)
 
     @classmethod
     def register(cls):

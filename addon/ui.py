@@ -49,6 +49,7 @@ class LIGHTCUTS_RENDER_PT_settings(LightcutsPanel, bpy.types.Panel):
         sub.active = settings.use_block_cuts
         sub.prop(settings, "block_size")
         sub.prop(settings, "block_split_cut")
+        sub.prop(settings, "block_coherence")
         col.prop(settings, "use_visibility_grid")
         sub = col.column(align=True)
         sub.active = not settings.use_block_cuts

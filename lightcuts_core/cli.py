@@ -32,7 +32,8 @@ def render_command(args) -> int:
         scene.height = args.height or scene.height
     settings = RenderSettings(error=args.error, max_cut=args.max_cut, spp=args.spp,
                               threads=args.threads, seed=args.seed, reference=args.reference,
-                              block_cuts=args.block_cuts, block_size=args.block_size,
+                              block_cuts=(not args.lower_bounds) if args.block_cuts is None else args.block_cuts,
+                              block_size=args.block_size,
                               visibility_grid=args.visibility_grid, lower_bounds=args.lower_bounds,
                               indirect=args.indirect, vpl_count=args.vpls, indirect_bounces=args.bounces,
                               vpl_clamp=args.vpl_clamp)
@@ -69,9 +70,10 @@ def main(argv=None) -> int:
     r.add_argument("--max-cut", type=int, default=1000, help="largest cut per shading point (default 1000)")
     r.add_argument("--spp", type=int, default=1, help="camera samples per pixel (default 1: pixel centre)")
     r.add_argument("--reference", action="store_true", help="exact render: every light, every shadow ray")
-    r.add_argument("--block-cuts", action="store_true",
-                   help="coherent block cuts (seed sec. 3.2) instead of a cut per shading point")
-    r.add_argument("--block-size", type=int, default=8, help="block side in pixels for block cuts (default 8)")
+    r.add_argument("--block-cuts", action=argparse.BooleanOptionalAction, default=None,
+                   help="coherent block cuts (seed sec. 3.2) instead of a cut per shading point (on by "
+                        "default, off with --lower-bounds; --no-block-cuts turns them off)")
+    r.add_argument("--block-size", type=int, default=4, help="block side in pixels for block cuts (default 4)")
     r.add_argument("--visibility-grid", action=argparse.BooleanOptionalAction, default=True,
                    help="invisible clusters from a cached, view-independent visibility grid (seed sec. 3.1; "
                         "on by default, --no-visibility-grid turns it off)")

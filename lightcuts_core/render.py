@@ -53,8 +53,9 @@ class RenderSettings:
     # block_size x block_size pixels, split in 4 when no longer coherent:
     # when, still refining, its darkest point's estimate is below
     # block_coherence x its mean, or its cut reached block_split_cut nodes.
-    # Off by default (see README).
-    block_cuts: bool = False
+    # On by default: faster in 3 of the 4 benchmark scenes, even on the
+    # conference room (README "Extensions"). Lower bounds need it off.
+    block_cuts: bool = True
     block_size: int = 4
     block_split_cut: int = 1000
     block_coherence: float = 0.8

@@ -43,10 +43,20 @@ def test_render_settings_mapping(empty_scene):
     assert (st.error, st.max_cut, st.spp, st.seed, st.threads) == (pytest.approx(0.05), 50, 2, 7, 1)
     props.threads = 0
     assert make_settings(props).threads is None
-    assert not props.use_block_cuts and not make_settings(props).block_cuts
-    props.use_block_cuts, props.block_size, props.block_split_cut = True, "16", 64
+    # block cuts on by default, with the core's block settings (README, Extensions)
     st = make_settings(props)
-    assert (st.block_cuts, st.block_size, st.block_split_cut) == (True, 16, 64)
+    assert props.use_block_cuts and st.block_cuts
+    from lightcuts_core.render import RenderSettings
+    core = RenderSettings()
+    assert (st.block_size, st.block_split_cut, st.block_coherence) == (
+        core.block_size, core.block_split_cut, pytest.approx(core.block_coherence))
+    props.block_size, props.block_split_cut, props.block_coherence = "16", 64, 0.5
+    st = make_settings(props)
+    assert (st.block_cuts, st.block_size, st.block_split_cut, st.block_coherence) == (
+        True, 16, 64, pytest.approx(0.5))
+    props.use_block_cuts = False
+    assert not make_settings(props).block_cuts
+    props.use_block_cuts = True
     assert st.visibility_grid  # on by default (README, Extensions)
     props.use_visibility_grid = False
     assert not make_settings(props).visibility_grid

@@ -361,7 +361,8 @@ def test_grouped_shaft_proofs_keep_every_pixel_within_its_bound(fallback):
     reference = renderer.render(RenderSettings(reference=True))
     fv = renderer.lower_bounds()
     fv.group_pixels, fv.point_fallback = 8, fallback
-    result = renderer.render(RenderSettings(lower_bounds=True, max_cut=100000, visibility_grid=False))
+    result = renderer.render(RenderSettings(lower_bounds=True, block_cuts=False, max_cut=100000,
+                                            visibility_grid=False))
     assert result.stats["shafts_empty"] > 0
     lum, ref = result.radiance @ LUM, reference.radiance @ LUM
     with np.errstate(invalid="ignore"):
@@ -373,8 +374,8 @@ def test_grouped_shaft_proofs_keep_every_pixel_within_its_bound(fallback):
 def test_lower_bounds_shrink_cuts_and_save_rays():
     scene = testscenes.room_with_point_lights(1000, 48, 36)
     renderer = Renderer(scene)
-    plain = renderer.render(RenderSettings(visibility_grid=False))
-    lower = renderer.render(RenderSettings(lower_bounds=True, visibility_grid=False))
+    plain = renderer.render(RenderSettings(block_cuts=False, visibility_grid=False))
+    lower = renderer.render(RenderSettings(lower_bounds=True, block_cuts=False, visibility_grid=False))
     assert lower.stats["shafts_empty"] > 0
     assert lower.stats["cut_mean"] < 0.85 * plain.stats["cut_mean"]
     assert lower.stats["shadow_rays"] < plain.stats["shadow_rays"]
