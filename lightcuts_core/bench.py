@@ -41,7 +41,8 @@ def pixel_subset(width: int, height: int, count: int, seed: int = 1) -> np.ndarr
 
 def run(sizes, width, height, ref_pixels, error, max_cut, threads, block_cuts=False, out=sys.stdout,
         repeat=1):
-    mode = "coherent block cuts (8x8)" if block_cuts else "plain (a cut per pixel)"
+    b = RenderSettings().block_size
+    mode = f"coherent block cuts ({b}x{b})" if block_cuts else "plain (a cut per pixel)"
     print(f"# Lightcuts benchmark: room_with_point_lights at {width}x{height}, error {error}, "
           f"max_cut {max_cut}, threads {threads or 'all'}, {mode}", file=out)
     print("# times in seconds; phase times summed over worker threads; 'ref' is the exact "
