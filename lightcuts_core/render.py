@@ -439,7 +439,8 @@ class Renderer:
             alpha[yy, xx] = resolve(s_alpha)
             cut_size[yy, xx] = s_cut[s0:s1].reshape(-1, spp).mean(1)
             shadow_rays[yy, xx] = s_rays[s0:s1].reshape(-1, spp).mean(1)
-            error_bound[yy, xx] = s_err[s0:s1].reshape(-1, spp).max(1)
+            with np.errstate(over="ignore"):  # (a bound beyond float32 is stored as inf)
+                error_bound[yy, xx] = s_err[s0:s1].reshape(-1, spp).max(1)
             block_size[yy, xx] = s_block[s0:s1].reshape(-1, spp).max(1)
             return Tile(int(xx.min()), int(yy.min()), int(xx.max()) + 1, int(yy.max()) + 1, result)
 
