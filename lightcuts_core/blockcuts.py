@@ -41,6 +41,7 @@ from __future__ import annotations
 import numpy as np
 
 from .bounds import BOUND_INFLATE, BOX_MARGIN, emitter_cos_ub
+from . import lightcuts as _lightcuts
 from .lightcuts import (KINDS, LUM, CutResult, LightForest, _error_bounds, _gather_kind, _limit_to_budget,
                         _refine_tables, _rowdot, group_radiance)
 from .shadow import shadow_offset
@@ -404,6 +405,12 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
         ilum = _refine_tables(forest).ilum
         lum = np.bincount(pt, weights=_rowdot(mgv, np.take(ilum, e_node[rep_], axis=0)), minlength=n_points)
     e_err = _group_errors(forest, groups, e_g, e_node, timer, visibility)
+    # Lazy bounds (lightcuts.LAZY_FACTOR): e_lz (E,) int8 levels since the
+    # entry's block bound was last its own (0: it is). Not below oriented
+    # nodes (lightcuts: their children's cones cull what theirs do not).
+    e_lz = np.zeros(e_g.size, np.int8)
+    lazy_depth, lazy_factor = _lightcuts.LAZY_DEPTH, _lightcuts.LAZY_FACTOR
+    lazy_ok = forest.kind != KINDS.index("oriented")
 
     parked = _ParkedBlocks()
     pulled = False
@@ -430,6 +437,7 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
                 e_g, e_node, e_err, e_off = parked.remove(lambda g_, n_, err_: err_ > recheck[g_])
                 if e_g.size == 0:
                     break
+                e_lz = np.zeros(e_g.size, np.int8)  # (bounded exactly below)
                 pulled = True
         if pulled:
             # Parked bounds may be inherited from the parent (looser): bound
@@ -458,6 +466,7 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
                 s_err = np.r_[e_err[in_split], p_err]
                 s_off = np.r_[e_off[in_split], p_off]
                 e_g, e_node, e_err, e_off = e_g[~in_split], e_node[~in_split], e_err[~in_split], e_off[~in_split]
+                e_lz = e_lz[~in_split]
                 parents = np.flatnonzero(split)
                 groups.active[parents] = False
                 lvl = groups.level[parents] - 1
@@ -500,6 +509,11 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
                 e_node = np.r_[e_node, n_node].astype(np.int32)
                 e_err = np.r_[e_err, n_err]
                 e_off = np.r_[e_off, n_off]
+                # (quadrants' inherited bounds: no lazy bounds below them
+                # until one is bounded for the quadrant)
+                n_lz = np.full(n_g.size, lazy_depth, np.int8)
+                n_lz[exact] = 0
+                e_lz = np.r_[e_lz, n_lz]
             continue
 
         with timer("cut_selection"):
@@ -509,8 +523,10 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
             keep = ~want
             parked.add(e_g[keep], e_node[keep], e_err[keep], e_off[keep])
             r_g, r_node, r_off, r_err = e_g[want], e_node[want], e_off[want], e_err[want]
+            r_lz = e_lz[want]
             if r_g.size == 0:
                 e_g, e_node, e_err, e_off = r_g, r_node, e_err[:0], r_off
+                e_lz = r_lz
                 continue
             shared = forest.shared[r_node]
             other = forest.other[r_node]
@@ -535,10 +551,23 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
             # cannot settle are bounded exactly.
             e_err = np.repeat(r_err, 2) * np.take(forest.parent_ratio, e_node)
             e_err[np.take(forest.leaf, e_node)] = 0
-            exact = np.flatnonzero(e_err > np.take(threshold, e_g))
+            # Lazy bounds: far above the block's threshold, refined on the
+            # inherited bound, up to lazy_depth levels below an own bound.
+            d_next = r_lz.astype(np.int8) + np.int8(1)
+            d_next *= (d_next <= lazy_depth) & (r_err < np.inf) & np.take(lazy_ok, r_node)
+            e_thr = np.take(threshold, e_g)
+            e_lz = np.repeat(d_next, 2) * (e_err > lazy_factor * e_thr)
+            over = e_err > e_thr
+            exact = np.flatnonzero(over & (e_lz == 0))
+            lazy = np.flatnonzero(e_lz)
         if exact.size:
             e_err[exact] = _group_errors(forest, groups, np.take(e_g, exact), np.take(e_node, exact), timer,
                                          visibility)
+        if visibility is not None and lazy.size:
+            # (the grid still culls lazy entries, as it does exact ones)
+            lz_err = e_err[lazy]
+            _block_invisibility(lz_err, visibility, groups, np.take(e_g, lazy), np.take(e_node, lazy))
+            e_err[lazy] = lz_err
 
     with timer("shading"):
         pk_g, pk_node, pk_err, pk_off = parked.arrays()

@@ -114,3 +114,38 @@ def test_block_uses_the_grid_only_where_every_cell_says_invisible():
     nodes = np.array([0, 0, 0, 0, 1, 1])
     err = bc._block_invisibility(np.ones(6, np.float32), Grid(), groups, g, nodes)
     np.testing.assert_array_equal(err, [0, 0, 1, 1, 1, 1])
+
+
+@pytest.mark.parametrize("grid", [False, True])
+def test_lazy_bounds_in_block_cuts(monkeypatch, tmp_path, grid):
+    """Lazy bounds (lightcuts.LAZY_FACTOR, LAZY_DEPTH) in block cuts: fewer
+    block bounds, cuts within 1% of exact-bound refinement, every pixel
+    within its cut's bound; with the grid, lazy entries are still culled
+    (the cut does not grow beyond 1% either)."""
+    from lightcuts_core import blockcuts, lightcuts
+    scene = testscenes.partition_room(1000, 48, 36)
+    renderer = Renderer(scene, threads=1)
+    settings = RenderSettings(block_cuts=True, visibility_grid=grid, visibility_cache_dir=str(tmp_path),
+                              threads=1)
+    counted = []
+    bounds = blockcuts._group_errors
+
+    def counting(forest, groups, g, nodes, timer, visibility=None):
+        counted[-1] += g.size
+        return bounds(forest, groups, g, nodes, timer, visibility)
+
+    monkeypatch.setattr(blockcuts, "_group_errors", counting)
+    runs = {}
+    for name, depth in (("exact", 0), ("lazy", lightcuts.LAZY_DEPTH)):
+        monkeypatch.setattr(lightcuts, "LAZY_DEPTH", depth)
+        counted.append(0)
+        runs[name] = renderer.render(settings)
+    assert counted[1] < 0.85 * counted[0]
+    hit = runs["exact"].alpha > 0
+    cut_exact, cut_lazy = runs["exact"].cut_size[hit].mean(), runs["lazy"].cut_size[hit].mean()
+    assert cut_exact <= cut_lazy * 1.001 and cut_lazy <= 1.01 * cut_exact
+    reference = renderer.render(RenderSettings(reference=True, threads=1))
+    lum, ref = runs["lazy"].radiance @ LUM, reference.radiance @ LUM
+    with np.errstate(invalid="ignore"):
+        bound = np.where(np.isinf(runs["lazy"].error_bound), np.inf, runs["lazy"].error_bound * lum)
+    assert np.all(np.abs(lum - ref) - bound <= 1e-4 * np.maximum(ref, lum) + 1e-7)
