@@ -11,10 +11,10 @@ are bounded exactly only where that does not settle a node.
 import numpy as np
 import pytest
 
+from cut_bounds import assert_within_cut_bound
 from lightcuts_core import testscenes
 from lightcuts_core.render import Renderer, RenderSettings
 
-LUM = np.array([0.2126, 0.7152, 0.0722])
 
 # (block_size, block_split_cut, block_coherence): no split but full cuts,
 # splits by cut size (inherited bounds at every level), splits by unevenness
@@ -54,12 +54,7 @@ def test_pixel_error_within_its_cut_bound(mixed, split):
     """|L - L_exact| <= the sum of the pixel's cut error bounds (inherited
     bounds included), pixel by pixel, at the default error."""
     renderer, reference = mixed
-    result = renderer.render(_block(split, max_cut=10 ** 7))
-    lum, ref = result.radiance @ LUM, reference.radiance @ LUM
-    with np.errstate(invalid="ignore"):
-        bound = np.where(np.isinf(result.error_bound), np.inf, result.error_bound * lum)
-    excess = np.abs(lum - ref) - bound
-    assert np.all(excess <= 1e-4 * np.maximum(ref, lum) + 1e-7), f"max excess {excess.max()}"
+    assert_within_cut_bound(renderer.render(_block(split, max_cut=10 ** 7)), reference, split)
 
 
 def test_split_rules_split_as_documented(mixed):
@@ -144,8 +139,4 @@ def test_lazy_bounds_in_block_cuts(monkeypatch, tmp_path, grid):
     hit = runs["exact"].alpha > 0
     cut_exact, cut_lazy = runs["exact"].cut_size[hit].mean(), runs["lazy"].cut_size[hit].mean()
     assert cut_exact <= cut_lazy * 1.001 and cut_lazy <= 1.01 * cut_exact
-    reference = renderer.render(RenderSettings(reference=True, threads=1))
-    lum, ref = runs["lazy"].radiance @ LUM, reference.radiance @ LUM
-    with np.errstate(invalid="ignore"):
-        bound = np.where(np.isinf(runs["lazy"].error_bound), np.inf, runs["lazy"].error_bound * lum)
-    assert np.all(np.abs(lum - ref) - bound <= 1e-4 * np.maximum(ref, lum) + 1e-7)
+    assert_within_cut_bound(runs["lazy"], renderer.render(RenderSettings(reference=True, threads=1)))

@@ -14,6 +14,7 @@ the criterion guarantees, and which the second test checks at 0.02.
 import numpy as np
 import pytest
 
+from cut_bounds import assert_within_cut_bound
 from lightcuts_core import testscenes
 from lightcuts_core.render import Renderer, RenderSettings
 
@@ -78,14 +79,7 @@ def test_pixel_error_within_its_cut_bound(scene_and_reference, mode):
     (each node's true error is at most its bound), at the default 2%."""
     name, renderer, reference, max_cut = scene_and_reference
     result = renderer.render(RenderSettings(max_cut=max_cut, **MODES[mode]))
-    lum = result.radiance @ LUM
-    ref = reference.radiance @ LUM
-    # error_bound is relative to the estimate (inf where the estimate is 0
-    # but the bound is not).
-    with np.errstate(invalid="ignore"):
-        bound = np.where(np.isinf(result.error_bound), np.inf, result.error_bound * lum)
-    excess = np.abs(lum - ref) - bound
-    assert np.all(excess <= 1e-4 * np.maximum(ref, lum) + 1e-7), f"{name}: max excess {excess.max()}"
+    assert_within_cut_bound(result, reference, name)
     rel, _ = _relative_errors(result, reference)
     assert rel.mean() <= 0.01, f"{name}: mean {rel.mean():.4f} at the default error"
 
@@ -180,12 +174,7 @@ def test_lazy_bounds_skip_exact_bounds_but_not_the_criterion(monkeypatch):
     hit = runs["exact"].alpha > 0
     cut_exact, cut_lazy = runs["exact"].cut_size[hit].mean(), runs["lazy"].cut_size[hit].mean()
     assert cut_exact <= cut_lazy <= 1.01 * cut_exact
-    reference = renderer.render(RenderSettings(reference=True, threads=1))
-    lum, ref = runs["lazy"].radiance @ LUM, reference.radiance @ LUM
-    with np.errstate(invalid="ignore"):  # (the pass is relative to the estimate)
-        bound = np.where(np.isinf(runs["lazy"].error_bound), np.inf, runs["lazy"].error_bound * lum)
-    excess = np.abs(lum - ref) - bound
-    assert np.all(excess <= 1e-4 * np.maximum(ref, lum) + 1e-7)
+    assert_within_cut_bound(runs["lazy"], renderer.render(RenderSettings(reference=True, threads=1)))
 
 
 def test_no_lazy_bounds_below_oriented_nodes(monkeypatch):
@@ -345,10 +334,7 @@ def test_lower_bounds_keep_the_targets(scene_and_reference, mode, grid_cache):
     if not settings.get("visibility_grid"):
         # The tighter (upper - lower) bounds still bound every pixel's error.
         # (Not with the grid: its sampled test can wrongly zero a bound.)
-        lum, ref = result.radiance @ LUM, reference.radiance @ LUM
-        with np.errstate(invalid="ignore"):
-            bound = np.where(np.isinf(result.error_bound), np.inf, result.error_bound * lum)
-        assert np.all(np.abs(lum - ref) - bound <= 1e-4 * np.maximum(ref, lum) + 1e-7)
+        assert_within_cut_bound(result, reference, f"{name}/{mode}")
 
 
 @pytest.mark.parametrize("fallback", [False, True])
@@ -364,10 +350,7 @@ def test_grouped_shaft_proofs_keep_every_pixel_within_its_bound(fallback):
     result = renderer.render(RenderSettings(lower_bounds=True, block_cuts=False, max_cut=100000,
                                             visibility_grid=False))
     assert result.stats["shafts_empty"] > 0
-    lum, ref = result.radiance @ LUM, reference.radiance @ LUM
-    with np.errstate(invalid="ignore"):
-        bound = np.where(np.isinf(result.error_bound), np.inf, result.error_bound * lum)
-    assert np.all(np.abs(lum - ref) - bound <= 1e-4 * np.maximum(ref, lum) + 1e-7)
+    assert_within_cut_bound(result, reference)
     renderer.close()
 
 
