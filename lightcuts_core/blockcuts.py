@@ -410,7 +410,7 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
     # nodes (lightcuts: their children's cones cull what theirs do not).
     e_lz = np.zeros(e_g.size, np.int8)
     lazy_depth, lazy_factor = _lightcuts.LAZY_DEPTH, _lightcuts.LAZY_FACTOR
-    lazy_ok = forest.kind != KINDS.index("oriented")
+    lazy_ok = _refine_tables(forest).children[:, 6] != 0  # (the rule of refine_cuts)
 
     parked = _ParkedBlocks()
     pulled = False
