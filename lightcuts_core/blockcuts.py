@@ -40,9 +40,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .bounds import BOUND_INFLATE, BOX_MARGIN, emitter_cos_ub
+from .bounds import BOUND_INFLATE, BOX_MARGIN, _cone_frames, emitter_cos_ub_framed
 from . import lightcuts as _lightcuts
-from .lightcuts import (KINDS, LUM, CutResult, LightForest, _error_bounds, _gather_kind, _limit_to_budget,
+from .lightcuts import (KINDS, LUM, CutResult, LightForest, _bound_tables, _error_bounds, _gather_kind, _limit_to_budget,
                         _refine_tables, _rowdot, group_radiance)
 from .shadow import shadow_offset
 from .timing import PhaseTimer
@@ -52,6 +52,18 @@ INV_2PI = np.float32(0.5 / np.pi)
 CONE_DEFLATE = np.float32(1e-5)  # float32 slack on cones measured from the points
 LOBE_INFLATE = np.float32(1 + 1e-6)
 BLOCK_CELLS = 4  # a block uses the visibility grid if its points lie in at most this many cells
+
+# Columns of the per-block table _Groups.table (G, _G_COLS) float32, one
+# np.take of a row per (block, node) pair in group_upper_bound_mg: the
+# block's position box, the frames and widened cos/sin of its normal cone
+# and of its mirror-direction cone (bounds._cone_frames), the glossy
+# exponent range, 1 if any point is glossy, max diffuse and specular albedo.
+_G_PMIN, _G_PMAX = slice(0, 3), slice(3, 6)
+_G_NFRAME, _G_NCOS, _G_NSIN = slice(6, 15), 15, 16
+_G_MFRAME, _G_MCOS, _G_MSIN = slice(17, 26), 26, 27
+_G_NMIN, _G_NMAX, _G_GLOSSY = 28, 29, 30
+_G_DIFFUSE, _G_SPECULAR = slice(32, 35), slice(35, 38)
+_G_COLS = 40
 
 
 def _morton2(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -97,7 +109,8 @@ class _Groups:
         self.level = np.zeros(0, np.int32)
         self.code = np.zeros(0, np.int64)
         self.active = np.zeros(0, bool)
-        self.geom = {}
+        self.geom = {}  # "cells" (G, BLOCK_CELLS) with the visibility grid
+        self.table = np.zeros((0, _G_COLS), np.float32)
 
     def add(self, start, end, level, code):
         """Append groups; returns their ids."""
@@ -117,23 +130,27 @@ class _Groups:
         idx = start[rep] + within
         run = np.r_[0, np.cumsum(end - start)[:-1]]
         pos = p.position[idx]
-        g = {
-            "pmin": np.minimum.reduceat(pos, run, axis=0),
-            "pmax": np.maximum.reduceat(pos, run, axis=0),
-            "diffuse": np.maximum.reduceat(p.diffuse[idx], run, axis=0),
-            "specular": np.maximum.reduceat(p.specular[idx], run, axis=0),
-        }
-        g["ncone_axis"], g["ncone_cos"] = _cone_of(p.normal[idx], run)
-        g["mcone_axis"], g["mcone_cos"] = _cone_of(p.mirror[idx], run)
+        t = np.zeros((start.size, _G_COLS), np.float32)
+        t[:, _G_PMIN] = np.minimum.reduceat(pos, run, axis=0)
+        t[:, _G_PMAX] = np.maximum.reduceat(pos, run, axis=0)
+        t[:, _G_DIFFUSE] = np.maximum.reduceat(p.diffuse[idx], run, axis=0)
+        t[:, _G_SPECULAR] = np.maximum.reduceat(p.specular[idx], run, axis=0)
+        for vectors, frame_cols, cos_col, sin_col in ((p.normal, _G_NFRAME, _G_NCOS, _G_NSIN),
+                                                      (p.mirror, _G_MFRAME, _G_MCOS, _G_MSIN)):
+            frame, cos_b, sin_b = _cone_frames(*_cone_of(vectors[idx], run))
+            t[:, frame_cols] = frame.reshape(-1, 9)
+            t[:, cos_col] = cos_b
+            t[:, sin_col] = sin_b
         glossy = p.specular[idx].max(axis=1) > 0
         expo = p.exponent[idx]
-        g["n_min"] = np.minimum.reduceat(np.where(glossy, expo, np.inf), run).astype(np.float32)
-        g["n_max"] = np.maximum.reduceat(np.where(glossy, expo, 0), run).astype(np.float32)
-        g["n_min"] = np.where(np.isinf(g["n_min"]), 0, g["n_min"]).astype(np.float32)
+        n_min = np.minimum.reduceat(np.where(glossy, expo, np.inf), run)
+        t[:, _G_NMIN] = np.where(np.isinf(n_min), 0, n_min)
+        t[:, _G_NMAX] = np.maximum.reduceat(np.where(glossy, expo, 0), run)
+        t[:, _G_GLOSSY] = t[:, _G_SPECULAR].max(axis=1) > 0
+        self.table = np.concatenate([self.table, t])
         if self.point_cell is not None:
-            g["cells"] = _block_cells(self.point_cell[idx], rep, start.size)
-        for key, value in g.items():
-            self.geom[key] = np.concatenate([self.geom[key], value]) if key in self.geom else value
+            cells = _block_cells(self.point_cell[idx], rep, start.size)
+            self.geom["cells"] = np.concatenate([self.geom["cells"], cells]) if "cells" in self.geom else cells
 
 
 def _block_cells(cell, run, n_runs):
@@ -169,9 +186,11 @@ def _block_invisibility(err, grid, groups, g, nodes):
     return err
 
 
-def group_upper_bound_mg(kind, geom, g, bbox_min, bbox_max, cone_axis=None, cone_cos=None, min_d2=None):
+def group_upper_bound_mg(kind, rows, bbox_min, bbox_max, node_cone=None, min_d2=None):
     """Upper bound (R,3) of M*G over every light of a node and every point of
-    a block, for R (block g (R,), node box) pairs.
+    a block, for R (block, node box) pairs: rows (R, _G_COLS) the blocks'
+    rows of _Groups.table, node_cone (R,11) the nodes' rows of
+    bounds.NodeTable.cone (oriented nodes).
 
     The vectors from the block's points x to the node's lights p lie in the
     box V = [Lmin - Pmax, Lmax - Pmin] (float32 rounding is monotone, so
@@ -180,27 +199,28 @@ def group_upper_bound_mg(kind, geom, g, bbox_min, bbox_max, cone_axis=None, cone
     bounded with the box trick about the cone axis widened by the cone's
     half-angle, as for oriented lights (Walter et al. 2005, sec. 4.1).
     min_d2 (R,) or None: clamped VPL nodes, G uses max(d^2, min_d2)."""
+    r = rows.shape[0]
     if kind == "directional":
         lo, hi = bbox_min, bbox_max  # unit directions towards the lights
     else:
-        lo = bbox_min - geom["pmax"][g]
-        hi = bbox_max - geom["pmin"][g]
+        lo = bbox_min - rows[:, _G_PMAX]
+        hi = bbox_max - rows[:, _G_PMIN]
     c = (lo + hi) * np.float32(0.5)
     h = (hi - lo) * np.float32(0.5)
     margin = (np.abs(c) + h).sum(axis=1) * BOX_MARGIN
     # Receiver cosine max(0, dot(n, wi)) for n in the block's normal cone.
-    cos_recv = emitter_cos_ub(-c, h, margin, geom["ncone_axis"][g], geom["ncone_cos"][g])
-    mat = geom["diffuse"][g] * INV_PI
-    spec = geom["specular"][g]
-    glossy = np.flatnonzero(spec.max(axis=1) > 0)
+    cos_recv = emitter_cos_ub_framed(-c, h, margin, rows[:, _G_NFRAME].reshape(r, 3, 3),
+                                     rows[:, _G_NCOS], rows[:, _G_NSIN])
+    mat = rows[:, _G_DIFFUSE] * INV_PI
+    glossy = np.flatnonzero(rows[:, _G_GLOSSY])
     if glossy.size:
-        gg = g[glossy]
-        cos_lobe = emitter_cos_ub(-c[glossy], h[glossy], margin[glossy], geom["mcone_axis"][gg],
-                                  geom["mcone_cos"][gg])
+        gr = np.take(rows, glossy, axis=0)
+        cos_lobe = emitter_cos_ub_framed(-c[glossy], h[glossy], margin[glossy],
+                                         gr[:, _G_MFRAME].reshape(-1, 3, 3), gr[:, _G_MCOS], gr[:, _G_MSIN])
         cos_lobe = np.minimum(cos_lobe * LOBE_INFLATE, 1)
         # (n+2)/(2pi) c^n <= (n_max+2)/(2pi) c^n_min for c <= 1, n in [n_min, n_max]
-        lobe = (geom["n_max"][gg] + 2) * INV_2PI * np.power(cos_lobe, geom["n_min"][gg])
-        mat[glossy] += spec[glossy] * lobe[:, None]
+        lobe = (gr[:, _G_NMAX] + 2) * INV_2PI * np.power(cos_lobe, gr[:, _G_NMIN])
+        mat[glossy] += gr[:, _G_SPECULAR] * lobe[:, None]
     mat *= cos_recv[:, None]
     if kind == "directional":
         return mat * BOUND_INFLATE
@@ -211,7 +231,8 @@ def group_upper_bound_mg(kind, geom, g, bbox_min, bbox_max, cone_axis=None, cone
     inside = d2 <= 0
     geo = np.divide(BOUND_INFLATE, d2, out=np.zeros_like(d2), where=~inside)
     if kind == "oriented":
-        geo *= emitter_cos_ub(c, h, margin, cone_axis, cone_cos)
+        geo *= emitter_cos_ub_framed(c, h, margin, node_cone[:, 0:9].reshape(r, 3, 3), node_cone[:, 9],
+                                     node_cone[:, 10])
     out = mat * geo[:, None]
     if inside.any():
         out[inside] = np.where(mat[inside] > 0, np.float32(np.inf), np.float32(0))
@@ -234,6 +255,7 @@ def _group_errors(forest: LightForest, groups: _Groups, g, nodes, timer, visibil
             return err
     with timer("cut_selection"):
         inner = np.flatnonzero(~forest.leaf[nodes] & ~single)
+        node_table = _bound_tables(forest)[0]
         kinds = forest.kind[nodes[inner]]
         for k, kind in enumerate(KINDS):
             sel = inner[kinds == k]
@@ -243,8 +265,9 @@ def _group_errors(forest: LightForest, groups: _Groups, g, nodes, timer, visibil
             min_d2 = None
             if forest.has_indirect and k == 1:
                 min_d2 = np.where(forest.group[nd] == 1, np.float32(forest.vpl_min_d2), np.float32(0))
-            ub = group_upper_bound_mg(kind, groups.geom, g[sel], forest.bbox_min[nd], forest.bbox_max[nd],
-                                      forest.cone_axis[nd], forest.cone_cos[nd], min_d2)
+            node_cone = np.take(node_table.cone, nd, axis=0) if kind == "oriented" else None
+            ub = group_upper_bound_mg(kind, np.take(groups.table, g[sel], axis=0), forest.bbox_min[nd],
+                                      forest.bbox_max[nd], node_cone, min_d2)
             with np.errstate(invalid="ignore"):
                 e = (ub * forest.intensity[nd]) @ LUM
             err[sel] = np.where(np.isnan(e), np.inf, e)

@@ -295,12 +295,19 @@ def emitter_cos_ub(c: np.ndarray, h: np.ndarray, margin: np.ndarray,
     theta_min <= b, else cos(theta_min - b) = cos t cos b + sin t sin b
     (triangle inequality on the sphere), computed without acos.
     """
+    frame, cos_b, sin_b = _cone_frames(np.asarray(cone_axis, np.float32), cone_cos)
+    return emitter_cos_ub_framed(c, h, margin, frame, cos_b, sin_b)
+
+
+def emitter_cos_ub_framed(c, h, margin, frame, cos_b, sin_b):
+    """emitter_cos_ub with the cones' frames (R,3,3) and widened cos_b,
+    sin_b (R,) already made by _cone_frames (e.g. once per node or per
+    block and gathered per pair)."""
     c = np.asarray(c, np.float32)
     h = np.asarray(h, np.float32)
     c2 = [c[:, k] * 2 for k in range(3)]
     s = [h[:, k] * -2 for k in range(3)]
     m2 = np.asarray(margin, np.float32) * 2
-    frame, cos_b, sin_b = _cone_frames(np.asarray(cone_axis, np.float32), cone_cos)
     return _emitter_cos_cols(_frame_cols(frame), cos_b, sin_b, c2, s, m2)
 
 

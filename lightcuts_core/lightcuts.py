@@ -383,21 +383,26 @@ def _bound_codes(forest):
         (len(KINDS) + 1, "oriented", forest.vpl_min_d2, True)]
 
 
+def _bound_tables(forest):
+    """(bounds.NodeTable, code (K,) intp) of a forest, built once: the node
+    arrays packed for bounds.error_bound, and per node the kind index,
+    len(KINDS) at leaves, len(KINDS) + 1 for the VPL tree's internal nodes
+    (oriented, G clamped)."""
+    cache = getattr(forest, "_bounds_cache", None)
+    if cache is None or cache[0] is not forest.bbox_min:
+        table = _bounds.NodeTable(forest.bbox_min, forest.bbox_max, forest.intensity,
+                                  forest.cone_axis, forest.cone_cos)
+        code = np.where(forest.leaf, len(KINDS), forest.kind).astype(np.intp)
+        if forest.group is not None:
+            code[(forest.group == 1) & ~forest.leaf] = len(KINDS) + 1
+        cache = forest._bounds_cache = (forest.bbox_min, table, code)
+    return cache[1], cache[2]
+
+
 def _error_bounds(forest, points, pt, nodes, timer):
     """Luminance error bound (E,) float32 of each (point, node); 0 at leaves."""
     with timer("cut_selection"):
-        cache = getattr(forest, "_bounds_cache", None)
-        if cache is None or cache[0] is not forest.bbox_min:
-            # node arrays packed for bounds.error_bound (built once per forest);
-            # code: the kind index, len(KINDS) at leaves, len(KINDS) + 1 for
-            # the VPL tree's internal nodes (oriented, G clamped)
-            table = _bounds.NodeTable(forest.bbox_min, forest.bbox_max, forest.intensity,
-                                      forest.cone_axis, forest.cone_cos)
-            code = np.where(forest.leaf, len(KINDS), forest.kind).astype(np.intp)
-            if forest.group is not None:
-                code[(forest.group == 1) & ~forest.leaf] = len(KINDS) + 1
-            cache = forest._bounds_cache = (forest.bbox_min, table, code)
-        _, table, code = cache
+        table, code = _bound_tables(forest)
         codes = np.take(code, nodes)
         counts = np.bincount(codes, minlength=len(KINDS) + 2)
         err = None
