@@ -38,6 +38,7 @@ LIGHT_KINDS = ("omni", "oriented", "directional")
 
 INV_PI = np.float32(1.0 / np.pi)
 INV_2PI = np.float32(0.5 / np.pi)
+ONE = np.float32(1)
 
 
 def luminance(rgb: np.ndarray) -> np.ndarray:
@@ -319,17 +320,35 @@ def _rows4(a: np.ndarray) -> np.ndarray:
     return out
 
 
-def _light_rows4(lights, name: str) -> np.ndarray:
-    """The (N,4) padded copy of a light array, cached on the lights object
-    (rebuilt when the attribute is replaced; not for a dict of arrays)."""
-    arr = _light_array(lights, name)
-    if isinstance(lights, dict):
-        return _rows4(arr)
-    cache = lights.__dict__.setdefault("_rows4_cache", {}) if hasattr(lights, "__dict__") else {}
-    hit = cache.get(name)
-    if hit is None or hit[0] is not arr:
-        hit = cache[name] = (arr, _rows4(np.asarray(arr, np.float32)))
+def _light_table(lights, names: tuple, width: int) -> np.ndarray:
+    """(N, width) float32 table of the light arrays ``names`` side by side
+    ((N,3) or (N,) each), zero-padded to a 16- or 32-byte row that np.take
+    moves with one fixed-size copy; cached on the lights object (rebuilt
+    when an attribute is replaced; not for a dict of arrays)."""
+    arrays = tuple(_light_array(lights, name) for name in names)
+
+    def build():
+        n = arrays[0].shape[0]
+        out = np.zeros((n, width), np.float32)
+        col = 0
+        for a in arrays:
+            a = np.asarray(a, np.float32).reshape(n, -1)
+            out[:, col:col + a.shape[1]] = a
+            col += a.shape[1]
+        return out
+
+    if isinstance(lights, dict) or not hasattr(lights, "__dict__"):
+        return build()
+    cache = lights.__dict__.setdefault("_rows4_cache", {})
+    hit = cache.get(names)
+    if hit is None or any(a is not b for a, b in zip(hit[0], arrays)):
+        hit = cache[names] = (arrays, build())
     return hit[1]
+
+
+def _light_rows4(lights, name: str) -> np.ndarray:
+    """The (N,4) padded copy of a light array, cached on the lights object."""
+    return _light_table(lights, (name,), 4)
 
 
 def _point_tables(points: ShadingPoints):
@@ -356,29 +375,122 @@ def _point_tables(points: ShadingPoints):
     return cached[1:]
 
 
-EVAL_CHUNK = 16384  # pairs per block of _eval_mg_omni (its temporaries stay in cache)
+def inverse_distance(dist: np.ndarray) -> np.ndarray:
+    """1 / d (R,) float32, 0 where not d > 0: a light exactly at x gets
+    G = 0 (its direction is undefined). (Usually no d is 0 or NaN: then a
+    plain divide, ~2x faster than ``divide(where=)``.)"""
+    if dist.size and dist.min() > 0:  # (min is NaN if any d is)
+        return np.divide(ONE, dist)
+    return np.divide(1, dist, out=np.zeros_like(dist), where=dist > 0)
 
 
-def _eval_mg_omni(points, point_idx, lights, light_idx):
-    """eval_mg for omni lights (see eval_mg) in the same float32 operations,
-    column by column on contiguous arrays after 16- and 32-byte row gathers
-    (numpy moves those with one fixed-size copy), in blocks of EVAL_CHUNK
-    pairs."""
+EVAL_CHUNK = 16384  # pairs per block of _eval_mg_fast (its temporaries stay in cache)
+
+
+@dataclasses.dataclass
+class _FastLights:
+    """What _eval_mg_block needs of the lights of one kind, looked up once
+    per eval_mg call. table (N,4) omni [position, spot cos_half] or (N,8)
+    oriented [position, normal, 0, 0]; any_spot: some omni light is a spot;
+    vpl_start: index of the first VPL among the oriented lights (None: no
+    VPLs); clamp: 1 / d_min^2 for the VPLs (None: no clamp)."""
+    kind: str
+    lights: object
+    table: np.ndarray
+    any_spot: bool = False
+    vpl_start: int | None = None
+    clamp: np.float32 | None = None
+
+
+def _fast_lights(kind, lights) -> _FastLights:
+    if kind == "omni":
+        table = _light_table(lights, ("omni_position", "omni_spot_cos_half"), 4)
+        all_cos_half = _light_array(lights, "omni_spot_cos_half")
+        return _FastLights(kind, lights, table, any_spot=bool((all_cos_half >= -1).any()))
+    table = _light_table(lights, ("oriented_position", "oriented_normal"), 8)
+    clamp = vpl_clamp(lights)
+    return _FastLights(kind, lights, table, vpl_start=_vpl_start(lights),
+                       clamp=None if clamp is None else clamp[1])
+
+
+def _eval_mg_fast(kind, points, point_idx, lights, light_idx, ray_offset=None):
+    """eval_mg for omni and oriented lights (see eval_mg) in the same float32
+    operations, column by column on contiguous arrays after 16- and 32-byte
+    row gathers (numpy moves those with one fixed-size copy), in blocks of
+    EVAL_CHUNK pairs.
+
+    ray_offset None: returns (mg, wi, dist) as eval_mg. Else returns
+    (mg, wi, tfar, lit) for shadow rays: tfar = dist - ray_offset and lit
+    (R,) bool = M*G > 0 in some channel, both formed per block while it is
+    in cache."""
     r = light_idx.shape[0]
     if point_idx is not None:
         point_idx = np.asarray(point_idx)
+    fl = _fast_lights(kind, lights)
     mg = np.empty((r, 3), np.float32)
     wi = np.empty((r, 3), np.float32)
     dist = np.empty(r, np.float32)
+    lit = None if ray_offset is None else np.empty(r, bool)
     for a in range(0, r, EVAL_CHUNK):
         b = min(a + EVAL_CHUNK, r)
         pidx = slice(a, b) if point_idx is None else point_idx[a:b]
-        _eval_mg_omni_block(points, pidx, lights, light_idx[a:b], mg[a:b], wi[a:b], dist[a:b])
-    return mg, wi, dist
+        _eval_mg_block(points, pidx, fl, light_idx[a:b], mg[a:b], wi[a:b], dist[a:b])
+        if lit is not None:
+            m = mg[a:b]
+            # M*G >= 0 per channel, so the sum is 0 exactly when every channel is.
+            s = m[:, 0] + m[:, 1]
+            s += m[:, 2]
+            np.greater(s, 0, out=lit[a:b])
+            d = dist[a:b]
+            d -= ray_offset  # tfar = d - ray_offset, in place of d
+    if lit is None:
+        return mg, wi, dist
+    return mg, wi, dist, lit
 
 
-def _eval_mg_omni_block(points, point_idx, lights, light_idx, mg, wi, dist):
-    """One block of _eval_mg_omni; point_idx an index array or a slice;
+def _spot_g(g, wx, wy, wz, cos_half, fl, light_idx):
+    """g (r,) *= Cycles' spot factor for the spot lights among light_idx
+    (cos_half (r,) their cone cosines, < -1 for a plain omni light)."""
+    s = np.flatnonzero(cos_half >= -1)
+    if not s.size:
+        return
+    ls = np.take(light_idx, s)
+    axis = take(_light_array(fl.lights, "omni_spot_axis"), ls)
+    # cos_axis = dot(-wi, spot_axis)
+    cos_axis = np.take(wx, s) * axis[:, 0]
+    cos_axis += np.take(wy, s) * axis[:, 1]
+    cos_axis += np.take(wz, s) * axis[:, 2]
+    np.negative(cos_axis, out=cos_axis)
+    blend = take(_light_array(fl.lights, "omni_spot_blend"), ls)
+    g[s] *= spot_factor(cos_axis, np.take(cos_half, s), blend)
+
+
+def _emitter_g(g, wx, wy, wz, lrows, fl, light_idx, t):
+    """g (r,) *= the emitter cosine max(0, dot(n_l, -wi)) of oriented lights
+    (normals in lrows[:, 3:6]), the VPLs' 1/d^2 first clamped to 1/d_min^2.
+    Returns the rows that are VPLs as a bool mask (None: no VPL)."""
+    # emitter cosine max(0, -dot(n_l, wi))
+    cos_l = lrows[:, 3] * wx
+    np.multiply(lrows[:, 4], wy, out=t)
+    cos_l += t
+    np.multiply(lrows[:, 5], wz, out=t)
+    cos_l += t
+    np.negative(cos_l, out=cos_l)
+    np.maximum(cos_l, 0, out=cos_l)
+    vpl = None
+    if fl.vpl_start is not None:
+        vpl = light_idx >= fl.vpl_start
+        if not vpl.any():
+            vpl = None
+        elif fl.clamp is not None:
+            # VPLs (Walter et al. 2005, sec. 6): G = cos / max(d^2, d_min^2)
+            np.minimum(g, fl.clamp, out=g, where=vpl)
+    g *= cos_l
+    return vpl
+
+
+def _eval_mg_block(points, point_idx, fl, light_idx, mg, wi, dist):
+    """One block of _eval_mg_fast; point_idx an index array or a slice;
     writes mg (r,3), wi (r,3), dist (r,)."""
     geo_t, diff_t, glossy_t = _point_tables(points)
     if isinstance(point_idx, slice):
@@ -386,38 +498,33 @@ def _eval_mg_omni_block(points, point_idx, lights, light_idx, mg, wi, dist):
         geo_t, diff_t = geo_t[sl], diff_t[sl]
         if glossy_t is not None:
             glossy_t = glossy_t[sl]
-    lp = np.take(_light_rows4(lights, "omni_position"), light_idx, axis=0)
+    else:
+        point_idx = point_idx.astype(np.intp, copy=False)  # (converted once for the 3 gathers)
+    lrows = np.take(fl.table, light_idx, axis=0)
     geo = geo_t if point_idx is None else np.take(geo_t, point_idx, axis=0)
     # v = p_l - x, formed in float32 exactly like the boxes of bounds.py
-    wx = np.subtract(lp[:, 0], geo[:, 0])
-    wy = np.subtract(lp[:, 1], geo[:, 1])
-    wz = np.subtract(lp[:, 2], geo[:, 2])
+    wx = np.subtract(lrows[:, 0], geo[:, 0])
+    wy = np.subtract(lrows[:, 1], geo[:, 1])
+    wz = np.subtract(lrows[:, 2], geo[:, 2])
+    # d = sqrt(vx vx + vy vy + vz vz)
     d2 = wx * wx
     t = wy * wy
     d2 += t
     np.multiply(wz, wz, out=t)
     d2 += t
     np.sqrt(d2, out=dist)
-    # G = .../d^2; a light exactly at x gets G = 0 (its direction is undefined)
-    inv_d = np.divide(1, dist, out=np.zeros_like(dist), where=dist > 0)
+    # wi = v / d; G = .../d^2 (0 for a light exactly at x)
+    inv_d = inverse_distance(dist)
     wx *= inv_d
     wy *= inv_d
     wz *= inv_d
     g = np.multiply(inv_d, inv_d, out=inv_d)
-    all_cos_half = _light_array(lights, "omni_spot_cos_half")
-    # (no spot light at all: skip the per-pair gather)
-    if bool((all_cos_half >= -1).any()):
-        cos_half = np.take(all_cos_half, light_idx)
-        s = np.flatnonzero(cos_half >= -1)
-        if s.size:
-            ls = np.take(light_idx, s)
-            axis = take(_light_array(lights, "omni_spot_axis"), ls)
-            cos_axis = np.take(wx, s) * axis[:, 0]
-            cos_axis += np.take(wy, s) * axis[:, 1]
-            cos_axis += np.take(wz, s) * axis[:, 2]
-            np.negative(cos_axis, out=cos_axis)
-            blend = take(_light_array(lights, "omni_spot_blend"), ls)
-            g[s] *= spot_factor(cos_axis, np.take(cos_half, s), blend)
+    diffuse_only = None
+    if fl.kind == "omni":
+        if fl.any_spot:
+            _spot_g(g, wx, wy, wz, np.ascontiguousarray(lrows[:, 3]), fl, light_idx)
+    else:
+        diffuse_only = _emitter_g(g, wx, wy, wz, lrows, fl, light_idx, t)
     # receiver cosine max(0, dot(n_s, wi))
     cos_i = geo[:, 3] * wx
     np.multiply(geo[:, 4], wy, out=t)
@@ -431,33 +538,43 @@ def _eval_mg_omni_block(points, point_idx, lights, light_idx, mg, wi, dist):
     for c in range(3):
         np.multiply(dp[:, c], cos_i, out=mg[:, c])
     if glossy_t is not None:
-        gl = np.flatnonzero(geo[:, 6])
-        if gl.size:
-            # normalised Phong lobe rho_s (n+2)/(2 pi) max(0, dot(r, wi))^n;
-            # the cosine is clamped to [0, 1] so float rounding of two unit
-            # vectors cannot exceed 1 (raised to n = 10^4 that would matter).
-            gp = np.take(glossy_t, gl if point_idx is None else np.take(point_idx, gl), axis=0)
-            cos_r = gp[:, 0] * np.take(wx, gl)
-            cos_r += gp[:, 1] * np.take(wy, gl)
-            cos_r += gp[:, 2] * np.take(wz, gl)
-            np.clip(cos_r, 0, 1, out=cos_r)
-            n = np.ascontiguousarray(gp[:, 3])
-            lobe = powf(cos_r, n)
-            n += 2
-            n *= INV_2PI
-            lobe *= n
-            m = np.take(dp, gl, axis=0)
-            cos_g = np.take(cos_i, gl)
-            for c in range(3):
-                col = m[:, c]
-                col += gp[:, 4 + c] * lobe
-                col *= cos_g
-            mg[gl] = m[:, :3]
+        _glossy_lobe(mg, geo, glossy_t, point_idx, dp, cos_i, wx, wy, wz, diffuse_only)
     for c in range(3):
         mg[:, c] *= g
     wi[:, 0] = wx
     wi[:, 1] = wy
     wi[:, 2] = wz
+
+
+def _glossy_lobe(mg, geo, glossy_t, point_idx, dp, cos_i, wx, wy, wz, diffuse_only):
+    """mg rows of glossy points (but not diffuse_only, VPL rows: VPLs light
+    the diffuse lobe only) = (rho_d / pi + lobe) * cos_i."""
+    glossy = geo[:, 6] != 0
+    if diffuse_only is not None:
+        glossy &= ~diffuse_only
+    gl = np.flatnonzero(glossy)
+    if not gl.size:
+        return
+    # normalised Phong lobe rho_s (n+2)/(2 pi) max(0, dot(r, wi))^n; the
+    # cosine is clamped to [0, 1] so float rounding of two unit vectors
+    # cannot exceed 1 (raised to n = 10^4 that would matter).
+    gp = np.take(glossy_t, gl if point_idx is None else np.take(point_idx, gl), axis=0)
+    cos_r = gp[:, 0] * np.take(wx, gl)
+    cos_r += gp[:, 1] * np.take(wy, gl)
+    cos_r += gp[:, 2] * np.take(wz, gl)
+    np.clip(cos_r, 0, 1, out=cos_r)
+    n = np.ascontiguousarray(gp[:, 3])
+    lobe = powf(cos_r, n)
+    n += 2
+    n *= INV_2PI
+    lobe *= n  # lobe *= (n + 2) / (2 pi)
+    m = np.take(dp, gl, axis=0)
+    cos_g = np.take(cos_i, gl)
+    for c in range(3):
+        col = m[:, c]
+        col += gp[:, 4 + c] * lobe  # rho_d / pi + rho_s lobe
+        col *= cos_g
+    mg[gl] = m[:, :3]
 
 
 def eval_mg(kind: str, points: ShadingPoints, point_idx, lights, light_idx):
@@ -481,10 +598,35 @@ def eval_mg(kind: str, points: ShadingPoints, point_idx, lights, light_idx):
         return mg, wi, dist
     if kind not in ("omni", "oriented"):
         raise ValueError(f"eval_mg: unknown light kind {kind!r}")
-    if kind == "omni" and light_idx.ndim == 1 and light_idx.shape[0] and np.issubdtype(light_idx.dtype, np.integer):
-        # (oriented lights take the general path below)
-        return _eval_mg_omni(points, point_idx, lights, light_idx)
+    if _fast_path(kind, light_idx):
+        return _eval_mg_fast(kind, points, point_idx, lights, light_idx)
+    return _eval_mg_general(kind, points, point_idx, lights, light_idx)
 
+
+def _fast_path(kind, light_idx) -> bool:
+    """_eval_mg_fast handles omni and oriented lights, a non-empty 1-d
+    integer light_idx."""
+    return (kind in ("omni", "oriented") and light_idx.ndim == 1 and light_idx.shape[0] > 0
+            and np.issubdtype(light_idx.dtype, np.integer))
+
+
+def eval_mg_rays(kind: str, points: ShadingPoints, point_idx, lights, light_idx, ray_offset):
+    """eval_mg for shadow rays (shadow.shadowed_mg): returns (mg (R,3), wi
+    (R,3), tfar (R,) = dist - ray_offset (float32), lit (R,) bool = M*G > 0
+    in some channel)."""
+    light_idx = np.asarray(light_idx)
+    ray_offset = np.float32(ray_offset)
+    if _fast_path(kind, light_idx):
+        return _eval_mg_fast(kind, points, point_idx, lights, light_idx, ray_offset)
+    mg, wi, dist = eval_mg(kind, points, point_idx, lights, light_idx)
+    # M*G >= 0 per channel, so the sum is 0 exactly when every channel is.
+    lit = mg[:, 0] + mg[:, 1] + mg[:, 2] > 0
+    return mg, wi, dist - ray_offset, lit
+
+
+def _eval_mg_general(kind: str, points: ShadingPoints, point_idx, lights, light_idx):
+    """eval_mg of omni and oriented lights on (R,3) arrays: the reference
+    the fast path (_eval_mg_fast) must match bit for bit."""
     # v = p_l - x, formed in float32 exactly like the boxes of bounds.py
     wi = take(_light_array(lights, f"{kind}_position"), light_idx)
     wi -= take(points.position, point_idx)

@@ -35,9 +35,9 @@ def shadowed_mg(kind, points, pt, light, scene, tracer, offset_scale, timer, kno
     Returns mgv (E,3) float32 = M*G*V and the point index of every traced
     shadow ray (for per-pixel ray counts)."""
     with timer("shading"):
-        mg, wi, dist = shading.eval_mg(kind, points, pt, scene, light)
-        # M*G >= 0 per channel, so the sum is 0 exactly when every channel is.
-        lit = mg[:, 0] + mg[:, 1] + mg[:, 2] > 0
+        # Rays stop 2 offsets short of the light: tfar = d - 2 offset.
+        mg, wi, tfar, lit = shading.eval_mg_rays(kind, points, pt, scene, light,
+                                                 np.float32(2 * offset_scale))
         if known_visible is not None:
             lit &= ~known_visible
         all_lit = bool(lit.all())
@@ -48,12 +48,11 @@ def shadowed_mg(kind, points, pt, light, scene, tracer, offset_scale, timer, kno
     with timer("cut_selection"):
         # Start above the surface along the (viewer-side) geometric normal.
         if all_lit:  # (most batches: no subset to gather)
-            pl, direction, tfar = pt, wi, dist - np.float32(2 * offset_scale)
+            pl, direction = pt, wi
         else:
             pl = np.take(pt, lit)
             direction = np.take(wi, lit, axis=0)
-            tfar = np.take(dist, lit)
-            tfar -= np.float32(2 * offset_scale)
+            tfar = np.take(tfar, lit)
         origin = np.take(_ray_origins(points, offset_scale), pl, axis=0)
         if kind == "directional":
             tfar[~np.isfinite(tfar)] = np.float32(1e30)
