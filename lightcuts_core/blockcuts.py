@@ -43,10 +43,11 @@ import numpy as np
 from .bounds import BOUND_INFLATE, BOX_MARGIN, _cone_frames, emitter_cos_ub_framed
 from . import lightcuts as _lightcuts
 from .lightcuts import (KINDS, LUM, CutResult, LightForest, _bound_tables, _error_bounds, _gather_kind, _limit_to_budget,
-                        _refine_tables, _rowdot, group_radiance)
+                        _refine_tables)
 from .shadow import shadow_offset
 from .timing import PhaseTimer
 
+LUM64 = LUM.astype(np.float64)
 INV_PI = np.float32(1 / np.pi)
 INV_2PI = np.float32(0.5 / np.pi)
 CONE_DEFLATE = np.float32(1e-5)  # float32 slack on cones measured from the points
@@ -323,33 +324,77 @@ class _ParkedBlocks:
 
 
 class _Pool:
-    """Growable (n,3) float32 store of per-point M*G*V, block-contiguous,
-    with the point of every slot (pt (n,) int32).
+    """Growable (n,3) float32 store of per-point M*G*V, block-contiguous.
 
     Every slot belongs to one cut entry at a time: a refined node hands its
     slots to the child that shares its representative, the other child gets
-    new ones, and a split block hands each quadrant its sub-range. So the
-    final cut's slot ranges partition the pool."""
+    new ones, and a split block hands each quadrant its sub-range."""
 
     def __init__(self, capacity):
         self.data = np.zeros((max(capacity, 16), 3), np.float32)
-        self.pt = np.zeros(max(capacity, 16), np.int32)
         self.size = 0
 
-    def append(self, values, pt):
+    def append(self, values):
+        """Append values (n,3); returns the first slot."""
         n = values.shape[0]
         if self.size + n > self.data.shape[0]:
-            cap = max(2 * self.data.shape[0], self.size + n)
-            grown = np.zeros((cap, 3), np.float32)
+            grown = np.zeros((max(2 * self.data.shape[0], self.size + n), 3), np.float32)
             grown[: self.size] = self.data[: self.size]
             self.data = grown
-            grown_pt = np.zeros(cap, np.int32)
-            grown_pt[: self.size] = self.pt[: self.size]
-            self.pt = grown_pt
         self.data[self.size: self.size + n] = values
-        self.pt[self.size: self.size + n] = pt
         self.size += n
         return self.size - n
+
+
+class _CutSums:
+    """The running sum of every point's cut, sum over the cut of
+    M*G*V * I_node (Walter 2005, eq. 2), kept up to date at every
+    refinement instead of summed over the final cut: node n replaced by its
+    children s (which keeps n's M*G*V) and o adds
+        (M*G*V_o - M*G*V_n) * I_o,
+    exactly, because the intensities here (intensity64 (K,4) float64, 32-byte
+    rows) are the leaves' float32 intensities summed up the tree in float64
+    (I_n = I_s + I_o; float32 sums are not exact), and float32 M*G*V times
+    them in float64 rounds at 1e-16: no cancellation where a shadowed
+    point's cut ends far below its first estimates. (Internal nodes differ
+    from the forest's float32 intensities by at most their float32
+    rounding.) Built once per forest."""
+
+    def __init__(self, forest):
+        k = forest.rep.shape[0]
+        total = forest.intensity.astype(np.float64)
+        # Bottom-up by depth (a loop over tree levels, not nodes).
+        level = np.asarray(forest.roots, np.int64)
+        levels = []
+        while level.size:
+            internal = level[forest.shared[level] >= 0]
+            levels.append(internal)
+            level = np.concatenate([forest.shared[internal], forest.other[internal]]).astype(np.int64)
+        for internal in reversed(levels):
+            total[internal] = total[forest.shared[internal]] + total[forest.other[internal]]
+        self.intensity64 = np.zeros((k, 4), np.float64)
+        self.intensity64[:, :3] = total
+
+
+def _cut_sums(forest) -> _CutSums:
+    cache = getattr(forest, "_cut_sums_cache", None)
+    if cache is None or cache[0] is not forest.shared:
+        cache = forest._cut_sums_cache = (forest.shared, _CutSums(forest))
+    return cache[1]
+
+
+def _add_products(radiance, indirect, forest, pt, node, mgv, intensity64):
+    """radiance (P,3) float64 += mgv (E,3) * I (E,>=3) per point pt (E,),
+    the product in float64; indirect (P,3) or None: += the part whose node
+    (E,) is in the indirect (VPL) tree."""
+    w = np.multiply(mgv, intensity64[:, :3], dtype=np.float64)
+    n = radiance.shape[0]
+    for c in range(3):
+        radiance[:, c] += np.bincount(pt, weights=w[:, c], minlength=n)
+    if indirect is not None:
+        sel = np.flatnonzero(np.take(forest.group, node) == 1)
+        for c in range(3):
+            indirect[:, c] += np.bincount(np.take(pt, sel), weights=np.take(w[:, c], sel), minlength=n)
 
 
 def _expand(start, count):
@@ -421,12 +466,17 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
     pt = (groups.start[e_g][rep_] + within).astype(np.int32)
     mgv = _gather_kind(forest, scene, pts, pt, e_node[rep_], tracer, offset_scale, timer, stats_rays, n_points)
     with timer("cut_selection"):
-        base = pool.append(mgv, pt)
+        base = pool.append(mgv)
         counts = groups.end[e_g] - groups.start[e_g]
         e_off = base + np.r_[0, np.cumsum(counts)[:-1]]
-        # Running estimate per point, in luminance (the threshold needs no more).
-        ilum = _refine_tables(forest).ilum
-        lum = np.bincount(pt, weights=_rowdot(mgv, np.take(ilum, e_node[rep_], axis=0)), minlength=n_points)
+    with timer("shading"):
+        # Every point's cut sum (_CutSums), RGB; its luminance is the running
+        # estimate that sets the thresholds. With VPLs, the indirect part too.
+        sums = _cut_sums(forest)
+        radiance = np.zeros((n_points, 3))
+        indirect = np.zeros((n_points, 3)) if forest.has_indirect else None
+        root_pt = np.take(e_node, rep_)
+        _add_products(radiance, indirect, forest, pt, root_pt, mgv, np.take(sums.intensity64, root_pt, axis=0))
     e_err = _group_errors(forest, groups, e_g, e_node, timer, visibility)
     # Lazy bounds (lightcuts.LAZY_FACTOR): e_lz (E,) int8 levels since the
     # entry's block bound was last its own (0: it is). Not below oriented
@@ -441,6 +491,7 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
     while True:
         with timer("cut_selection"):
             n_groups = groups.start.size
+            lum = radiance @ LUM64
             # Threshold of a block: error x the smallest estimate of its points.
             act = np.flatnonzero(groups.active)
             act = act[np.argsort(groups.start[act])]
@@ -557,14 +608,19 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
             rep_, within = _expand(groups.start[r_g], counts)
             pt = (groups.start[r_g][rep_] + within).astype(np.int32)
             parent_mgv = pool.data[r_off[rep_] + within]
+            other_pt = np.take(other, rep_)
         # The other child: one shadow ray per point of the block.
-        o_mgv = _gather_kind(forest, scene, pts, pt, other[rep_], tracer, offset_scale, timer,
+        o_mgv = _gather_kind(forest, scene, pts, pt, other_pt, tracer, offset_scale, timer,
                              stats_rays, n_points)
         with timer("cut_selection"):
-            base = pool.append(o_mgv, pt)
+            base = pool.append(o_mgv)
             o_off = base + np.r_[0, np.cumsum(counts)[:-1]]
-            lum += np.bincount(pt, weights=_rowdot(o_mgv - parent_mgv, np.take(ilum, other[rep_], axis=0)),
-                               minlength=n_points)
+        with timer("shading"):
+            # n -> s, o: the cut sum changes by (M*G*V_o - M*G*V_n) * I_o
+            delta = np.subtract(o_mgv, parent_mgv, dtype=np.float64)
+            _add_products(radiance, indirect, forest, pt, other_pt, delta,
+                          np.take(sums.intensity64, other_pt, axis=0))
+        with timer("cut_selection"):
             e_g = np.repeat(r_g, 2)
             e_node = np.stack([shared, other], axis=1).reshape(-1).astype(np.int32)
             e_off = np.stack([r_off, o_off], axis=1).reshape(-1)
@@ -594,18 +650,6 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
 
     with timer("shading"):
         pk_g, pk_node, pk_err, pk_off = parked.arrays()
-        counts = groups.end[pk_g] - groups.start[pk_g]
-        by_off = np.argsort(pk_off)
-        n_slots = pool.size
-        if not ((np.diff(pk_off[by_off]) == counts[by_off][:-1]).all() and counts.sum() == n_slots):
-            raise RuntimeError("block cuts: the final cut's slot ranges do not partition the pool")
-        # Read the pool in order, each slot weighted by its entry's intensity.
-        node_of = np.repeat(pk_node[by_off], counts[by_off])
-        contrib = pool.data[:n_slots] * np.take(forest.intensity, node_of, axis=0)
-        pt = pool.pt[:n_slots]
-        radiance = np.stack([np.bincount(pt, weights=contrib[:, c], minlength=n_points) for c in range(3)],
-                            axis=1)
-        indirect = group_radiance(forest, pt, node_of, contrib, n_points)
         n_groups = groups.start.size
         cut_g = np.bincount(pk_g, minlength=n_groups)
         err_g = np.bincount(pk_g, weights=pk_err, minlength=n_groups)
