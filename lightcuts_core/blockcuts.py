@@ -352,8 +352,7 @@ class _CutSums:
     refinement instead of summed over the final cut: node n replaced by its
     children s (which keeps n's M*G*V) and o adds
         (M*G*V_o - M*G*V_n) * I_o,
-    exactly, because the intensities here (intensity64 (K,4) float64, 32-byte
-    rows) are the leaves' float32 intensities summed up the tree in float64
+    exactly, because the intensities here (intensity64 (3,K) float64) are the leaves' float32 intensities summed up the tree in float64
     (I_n = I_s + I_o; float32 sums are not exact), and float32 M*G*V times
     them in float64 rounds at 1e-16: no cancellation where a shadowed
     point's cut ends far below its first estimates. (Internal nodes differ
@@ -372,8 +371,7 @@ class _CutSums:
             level = np.concatenate([forest.shared[internal], forest.other[internal]]).astype(np.int64)
         for internal in reversed(levels):
             total[internal] = total[forest.shared[internal]] + total[forest.other[internal]]
-        self.intensity64 = np.zeros((k, 4), np.float64)
-        self.intensity64[:, :3] = total
+        self.intensity64 = np.ascontiguousarray(total.T)  # (3,K): a column per channel
 
 
 def _cut_sums(forest) -> _CutSums:
@@ -383,18 +381,24 @@ def _cut_sums(forest) -> _CutSums:
     return cache[1]
 
 
-def _add_products(radiance, indirect, forest, pt, node, mgv, intensity64):
-    """radiance (P,3) float64 += mgv (E,3) * I (E,>=3) per point pt (E,),
-    the product in float64; indirect (P,3) or None: += the part whose node
-    (E,) is in the indirect (VPL) tree."""
-    w = np.multiply(mgv, intensity64[:, :3], dtype=np.float64)
+def _add_cut_change(radiance, indirect, forest, pt, node, mgv_new, mgv_old=None):
+    """radiance (P,3) float64 += (mgv_new - mgv_old) (E,3) * I_node per point
+    pt (E,), for nodes node (E,) (mgv_old None: 0), with _CutSums'
+    intensities, in float64, channel by channel on contiguous columns;
+    indirect (P,3) or None: += the part whose node is in the indirect (VPL)
+    tree."""
+    intensity64 = _cut_sums(forest).intensity64
     n = radiance.shape[0]
+    sel = np.flatnonzero(np.take(forest.group, node) == 1) if indirect is not None else None
     for c in range(3):
-        radiance[:, c] += np.bincount(pt, weights=w[:, c], minlength=n)
-    if indirect is not None:
-        sel = np.flatnonzero(np.take(forest.group, node) == 1)
-        for c in range(3):
-            indirect[:, c] += np.bincount(np.take(pt, sel), weights=np.take(w[:, c], sel), minlength=n)
+        if mgv_old is None:
+            w = mgv_new[:, c].astype(np.float64)
+        else:
+            w = np.subtract(mgv_new[:, c], mgv_old[:, c], dtype=np.float64)
+        w *= np.take(intensity64[c], node)
+        radiance[:, c] += np.bincount(pt, weights=w, minlength=n)
+        if sel is not None and sel.size:
+            indirect[:, c] += np.bincount(np.take(pt, sel), weights=np.take(w, sel), minlength=n)
 
 
 def _expand(start, count):
@@ -472,11 +476,9 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
     with timer("shading"):
         # Every point's cut sum (_CutSums), RGB; its luminance is the running
         # estimate that sets the thresholds. With VPLs, the indirect part too.
-        sums = _cut_sums(forest)
         radiance = np.zeros((n_points, 3))
         indirect = np.zeros((n_points, 3)) if forest.has_indirect else None
-        root_pt = np.take(e_node, rep_)
-        _add_products(radiance, indirect, forest, pt, root_pt, mgv, np.take(sums.intensity64, root_pt, axis=0))
+        _add_cut_change(radiance, indirect, forest, pt, np.take(e_node, rep_), mgv)
     e_err = _group_errors(forest, groups, e_g, e_node, timer, visibility)
     # Lazy bounds (lightcuts.LAZY_FACTOR): e_lz (E,) int8 levels since the
     # entry's block bound was last its own (0: it is). Not below oriented
@@ -617,9 +619,7 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
             o_off = base + np.r_[0, np.cumsum(counts)[:-1]]
         with timer("shading"):
             # n -> s, o: the cut sum changes by (M*G*V_o - M*G*V_n) * I_o
-            delta = np.subtract(o_mgv, parent_mgv, dtype=np.float64)
-            _add_products(radiance, indirect, forest, pt, other_pt, delta,
-                          np.take(sums.intensity64, other_pt, axis=0))
+            _add_cut_change(radiance, indirect, forest, pt, other_pt, o_mgv, parent_mgv)
         with timer("cut_selection"):
             e_g = np.repeat(r_g, 2)
             e_node = np.stack([shared, other], axis=1).reshape(-1).astype(np.int32)
