@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import threading
+import time
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -50,6 +52,20 @@ class Tracer:
         self.threads = threads or default_threads()
         self._pool = ThreadPoolExecutor(self.threads) if self.threads > 1 else None
         self.rays_traced = 0
+        # CPU seconds of the calling threads inside Embree's run calls
+        # (time.thread_time, summed over threads): what the rays cost, free
+        # of waits for Python's lock and of other processes on the machine.
+        self.cpu_seconds = 0.0
+        self._cpu_lock = threading.Lock()
+
+    def _embree(self, *args, **kwargs):
+        """self._scene.run(...), its thread CPU time added to cpu_seconds."""
+        t0 = time.thread_time()
+        res = self._scene.run(*args, **kwargs)
+        dt = time.thread_time() - t0
+        with self._cpu_lock:
+            self.cpu_seconds += dt
+        return res
 
     def close(self):
         if self._pool is not None:
@@ -91,7 +107,7 @@ class Tracer:
         v = np.empty(n, np.float32)
 
         def work(a, b):
-            res = self._scene.run(origin[a:b], direction[a:b], output=1)
+            res = self._embree(origin[a:b], direction[a:b], output=1)
             tri[a:b] = res["primID"]
             t[a:b] = res["tfar"]
             u[a:b] = res["u"]
@@ -113,7 +129,7 @@ class Tracer:
 
         def work(a, b):
             # embreex: 0 where blocked, -1 where clear.
-            res = self._scene.run(origin[a:b], direction[a:b], dists=tfar[a:b], query="OCCLUDED")
+            res = self._embree(origin[a:b], direction[a:b], dists=tfar[a:b], query="OCCLUDED")
             blocked[a:b] = res == 0
 
         if n:
