@@ -324,26 +324,32 @@ class _ParkedBlocks:
 
 
 class _Pool:
-    """Growable (n,3) float32 store of per-point M*G*V, block-contiguous.
+    """Growable store of per-point M*G*V, block-contiguous: data (3, n)
+    float32, a row per channel (contiguous columns for the gathers and the
+    cut-sum update).
 
     Every slot belongs to one cut entry at a time: a refined node hands its
     slots to the child that shares its representative, the other child gets
     new ones, and a split block hands each quadrant its sub-range."""
 
     def __init__(self, capacity):
-        self.data = np.zeros((max(capacity, 16), 3), np.float32)
+        self.data = np.zeros((3, max(capacity, 16)), np.float32)
         self.size = 0
 
     def append(self, values):
         """Append values (n,3); returns the first slot."""
         n = values.shape[0]
-        if self.size + n > self.data.shape[0]:
-            grown = np.zeros((max(2 * self.data.shape[0], self.size + n), 3), np.float32)
-            grown[: self.size] = self.data[: self.size]
+        if self.size + n > self.data.shape[1]:
+            grown = np.zeros((3, max(2 * self.data.shape[1], self.size + n)), np.float32)
+            grown[:, : self.size] = self.data[:, : self.size]
             self.data = grown
-        self.data[self.size: self.size + n] = values
+        self.data[:, self.size: self.size + n] = values.T
         self.size += n
         return self.size - n
+
+    def take(self, slots):
+        """(3, E) M*G*V of slots (E,)."""
+        return np.stack([np.take(self.data[c], slots) for c in range(3)])
 
 
 class _CutSums:
@@ -382,7 +388,7 @@ def _cut_sums(forest) -> _CutSums:
 
 
 def _add_cut_change(radiance, indirect, forest, pt, node, mgv_new, mgv_old=None):
-    """radiance (P,3) float64 += (mgv_new - mgv_old) (E,3) * I_node per point
+    """radiance (P,3) float64 += (mgv_new (E,3) - mgv_old (3,E)) * I_node per point
     pt (E,), for nodes node (E,) (mgv_old None: 0), with _CutSums'
     intensities, in float64, channel by channel on contiguous columns;
     indirect (P,3) or None: += the part whose node is in the indirect (VPL)
@@ -394,7 +400,7 @@ def _add_cut_change(radiance, indirect, forest, pt, node, mgv_new, mgv_old=None)
         if mgv_old is None:
             w = mgv_new[:, c].astype(np.float64)
         else:
-            w = np.subtract(mgv_new[:, c], mgv_old[:, c], dtype=np.float64)
+            w = np.subtract(mgv_new[:, c], mgv_old[c], dtype=np.float64)
         w *= np.take(intensity64[c], node)
         radiance[:, c] += np.bincount(pt, weights=w, minlength=n)
         if sel is not None and sel.size:
@@ -609,7 +615,7 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
             counts = groups.end[r_g] - groups.start[r_g]
             rep_, within = _expand(groups.start[r_g], counts)
             pt = (groups.start[r_g][rep_] + within).astype(np.int32)
-            parent_mgv = pool.data[r_off[rep_] + within]
+            parent_mgv = pool.take(r_off[rep_] + within)  # (3, E)
             other_pt = np.take(other, rep_)
         # The other child: one shadow ray per point of the block.
         o_mgv = _gather_kind(forest, scene, pts, pt, other_pt, tracer, offset_scale, timer,
