@@ -471,9 +471,9 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
         n_roots = len(forest.roots)
         e_g = np.repeat(gids, n_roots)
         e_node = np.tile(forest.roots, gids.size).astype(np.int32)
-    # Per-point estimates of the roots (one shadow ray each).
-    rep_, within = _expand(groups.start[e_g], groups.end[e_g] - groups.start[e_g])
-    pt = (groups.start[e_g][rep_] + within).astype(np.int32)
+        # Per-point estimates of the roots (one shadow ray each).
+        rep_, within = _expand(groups.start[e_g], groups.end[e_g] - groups.start[e_g])
+        pt = (groups.start[e_g][rep_] + within).astype(np.int32)
     mgv = _gather_kind(forest, scene, pts, pt, e_node[rep_], tracer, offset_scale, timer, stats_rays, n_points)
     with timer("cut_selection"):
         base = pool.append(mgv)
@@ -649,10 +649,11 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
             e_err[exact] = _group_errors(forest, groups, np.take(e_g, exact), np.take(e_node, exact), timer,
                                          visibility)
         if visibility is not None and lazy.size:
-            # (the grid still culls lazy entries, as it does exact ones)
-            lz_err = e_err[lazy]
-            _block_invisibility(lz_err, visibility, groups, np.take(e_g, lazy), np.take(e_node, lazy))
-            e_err[lazy] = lz_err
+            with timer("cut_selection"):
+                # (the grid still culls lazy entries, as it does exact ones)
+                lz_err = e_err[lazy]
+                _block_invisibility(lz_err, visibility, groups, np.take(e_g, lazy), np.take(e_node, lazy))
+                e_err[lazy] = lz_err
 
     with timer("shading"):
         pk_g, pk_node, pk_err, pk_off = parked.arrays()

@@ -344,14 +344,16 @@ def _shadowed_pairs(scene, points, pt, kinds, rep, tracer, offset_scale, timer, 
     if len(groups) == 1 and groups[0][1] is None:
         mgv, traced_pt = shadowed_mg(KINDS[groups[0][0]], points, pt, rep, scene, tracer, offset_scale,
                                      timer, known_visible)
-        stats_rays += np.bincount(traced_pt, minlength=n_points).astype(np.int32)
+        with timer("cut_selection"):
+            stats_rays += np.bincount(traced_pt, minlength=n_points).astype(np.int32)
         return mgv
     mgv = np.zeros((pt.size, 3), np.float32)
     for k, sel in groups:
         kv = None if known_visible is None else np.take(known_visible, sel)
         mgv[sel], traced_pt = shadowed_mg(KINDS[k], points, np.take(pt, sel), np.take(rep, sel), scene,
                                           tracer, offset_scale, timer, kv)
-        stats_rays += np.bincount(traced_pt, minlength=n_points).astype(np.int32)
+        with timer("cut_selection"):
+            stats_rays += np.bincount(traced_pt, minlength=n_points).astype(np.int32)
     return mgv
 
 
@@ -362,9 +364,11 @@ def _gather_kind(forest, scene, points, pt, nodes, tracer, offset_scale, timer, 
     counted per point into stats_rays."""
     if pt.size == 0:
         return np.zeros((0, 3), np.float32)
-    single = _refine_tables(forest).single_kind
-    kinds = single if single is not None else np.take(forest.kind, nodes)
-    return _shadowed_pairs(scene, points, pt, kinds, np.take(forest.rep, nodes), tracer, offset_scale,
+    with timer("cut_selection"):
+        single = _refine_tables(forest).single_kind
+        kinds = single if single is not None else np.take(forest.kind, nodes)
+        rep = np.take(forest.rep, nodes)
+    return _shadowed_pairs(scene, points, pt, kinds, rep, tracer, offset_scale,
                            timer, stats_rays, n_points, known_visible)
 
 

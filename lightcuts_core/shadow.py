@@ -58,6 +58,7 @@ def shadowed_mg(kind, points, pt, light, scene, tracer, offset_scale, timer, kno
             tfar[~np.isfinite(tfar)] = np.float32(1e30)
     with timer("shadow_rays"):
         blocked = tracer.occluded(origin, direction, tfar, threads=1)
-    blocked = np.flatnonzero(blocked)
-    mg[blocked if all_lit else np.take(lit, blocked)] = 0
+    with timer("shading"):
+        blocked = np.flatnonzero(blocked)
+        mg[blocked if all_lit else np.take(lit, blocked)] = 0
     return mg, pl
