@@ -3,6 +3,7 @@
     python -m lightcuts_core.bench [--sizes 1000 4000 16000 64000]
                                    [--width 640 --height 480]
                                    [--ref-pixels 4096] [--error 0.02] [--repeat 1]
+                                   [--threads T] [--no-block-cuts]
 
 For each light count N it renders the deterministic room of
 ``testscenes.room_with_point_lights`` with Lightcuts (whole image), then the
@@ -12,10 +13,22 @@ rendered on a fixed, seeded subset of pixels and its time scaled by
 (pixels / subset); the script says so on every line where it does. Error
 percentiles compare Lightcuts and the reference on the same pixels.
 
+Lightcuts renders with the defaults of RenderSettings (coherent block cuts,
+seed sec. 3.2) unless --no-block-cuts asks for a cut per pixel; the
+visibility grid is off (the reference has none).
+
 Targets (core issue): N = 4,000: average cut <= 160 and speedup >= 10x;
 N = 64,000: average cut <= 400 and speedup >= 50x; Lightcuts' time <= 3x the
-time Embree spends on its rays (the per-phase times say where the rest goes).
-Phase times of the tile workers are summed over threads (CPU seconds).
+time Embree spends on its rays. Two measures of the last:
+- work / Embree: the tile workers' phase times (cut selection + shading +
+  shadow rays) against the shadow-ray phase, each summed over threads. With
+  more than one thread, a phase also holds the waits for Python's lock.
+- CPU / Embree CPU: the process's CPU time over the whole render (camera
+  rays, tiles, everything, all threads: time.process_time) against the
+  threads' CPU time inside Embree's calls (camera and shadow rays,
+  Tracer.cpu_seconds). Waits count on neither side, and the whole render
+  counts, so this is the stricter one; it is the one checked.
+The per-phase times say where the rest goes.
 """
 
 from __future__ import annotations
@@ -39,8 +52,10 @@ def pixel_subset(width: int, height: int, count: int, seed: int = 1) -> np.ndarr
     return np.stack([flat % width, flat // width], axis=1)
 
 
-def run(sizes, width, height, ref_pixels, error, max_cut, threads, block_cuts=False, out=sys.stdout,
+def run(sizes, width, height, ref_pixels, error, max_cut, threads, block_cuts=None, out=sys.stdout,
         repeat=1):
+    if block_cuts is None:
+        block_cuts = RenderSettings().block_cuts
     b = RenderSettings().block_size
     mode = f"coherent block cuts ({b}x{b})" if block_cuts else "plain (a cut per pixel)"
     print(f"# Lightcuts benchmark: room_with_point_lights at {width}x{height}, error {error}, "
@@ -56,12 +71,14 @@ def run(sizes, width, height, ref_pixels, error, max_cut, threads, block_cuts=Fa
         # Lightcuts and the reference in turn, `repeat` times: on a shared
         # machine the load changes between runs, so the speed-up of each
         # pair is reported and the medians are compared.
-        t_lcs, t_refs, works, embrees = [], [], [], []
+        t_lcs, t_refs, works, embrees, cpus, embree_cpus = [], [], [], [], [], []
         for _ in range(max(repeat, 1)):
-            t0 = time.perf_counter()
+            t0, c0, e0 = time.perf_counter(), time.process_time(), renderer.tracer.cpu_seconds
             lc = renderer.render(RenderSettings(error=error, max_cut=max_cut, threads=threads,
                                                 block_cuts=block_cuts, visibility_grid=False))
             t_lcs.append(time.perf_counter() - t0)
+            cpus.append(time.process_time() - c0)
+            embree_cpus.append(renderer.tracer.cpu_seconds - e0)
             s = lc.stats
             works.append(s["time_cut_selection"] + s["time_shading"] + s["time_shadow_rays"])
             embrees.append(s["time_shadow_rays"])
@@ -81,12 +98,14 @@ def run(sizes, width, height, ref_pixels, error, max_cut, threads, block_cuts=Fa
         lit = lum_ref > 1e-3 * np.median(lum_ref[lum_ref > 0])
         rel = np.abs(lum_lc - lum_ref)[lit] / lum_ref[lit]
         work, embree = float(np.median(works)), float(np.median(embrees))
+        cpu_ratios = [c / max(e, 1e-9) for c, e in zip(cpus, embree_cpus)]
         scale = t_ref / t_ref_run
         pair_speedups = [tr * scale / tl for tl, tr in zip(t_lcs, t_refs)]
         row = dict(n=n, cut_mean=s["cut_mean"], cut_max=s["cut_max"], rays=s["shadow_rays_per_pixel"],
                    t_lc=t_lc, t_ref=t_ref, speedup=t_ref / t_lc, mean=100 * rel.mean(),
                    p99=100 * np.percentile(rel, 99), p999=100 * np.percentile(rel, 99.9),
-                   embree=embree, work=work, stats=s,
+                   embree=embree, work=work, stats=s, cpu=float(np.median(cpus)),
+                   embree_cpu=float(np.median(embree_cpus)), cpu_ratio=float(np.median(cpu_ratios)),
                    pair_speedups=pair_speedups, works=works, embrees=embrees)
         rows.append(row)
         print(f"N={n:6d} | cut mean {row['cut_mean']:6.1f} max {row['cut_max']:4d} | "
@@ -96,14 +115,18 @@ def run(sizes, width, height, ref_pixels, error, max_cut, threads, block_cuts=Fa
         print(f"         phases: tree {s['time_tree_build']:.2f} s, bvh {s['time_bvh_build']:.2f} s, "
               f"camera rays {s['time_camera_rays']:.2f} s, cut selection {s['time_cut_selection']:.1f} s, "
               f"shading {s['time_shading']:.1f} s, shadow rays (embree) {s['time_shadow_rays']:.1f} s | "
-              f"lightcuts work / embree time = {work / max(row['embree'], 1e-9):.1f}x",
+              f"lightcuts work / embree time = {work / max(row['embree'], 1e-9):.2f}x",
+              file=out, flush=True)
+        print(f"         CPU: lightcuts {row['cpu']:.1f} s (whole render, all threads), in Embree "
+              f"{row['embree_cpu']:.1f} s (camera + shadow rays): CPU / Embree CPU = {row['cpu_ratio']:.2f}x",
               file=out, flush=True)
         if len(t_lcs) > 1:
             print(f"         {len(t_lcs)} alternating runs (medians above): lightcuts "
                   + ", ".join(f"{t:.1f}" for t in t_lcs) + " s; ref "
                   + ", ".join(f"{t * scale:.1f}" for t in t_refs) + " s; speedup per pair "
                   + ", ".join(f"{x:.1f}x" for x in pair_speedups) + "; work / embree "
-                  + ", ".join(f"{w / max(e, 1e-9):.1f}x" for w, e in zip(works, embrees)),
+                  + ", ".join(f"{w / max(e, 1e-9):.2f}x" for w, e in zip(works, embrees))
+                  + "; CPU / Embree CPU " + ", ".join(f"{x:.2f}x" for x in cpu_ratios),
                   file=out, flush=True)
         renderer.close()
     by_n = {r["n"]: r for r in rows}
@@ -117,8 +140,8 @@ def run(sizes, width, height, ref_pixels, error, max_cut, threads, block_cuts=Fa
         checks.append(("N=64000 average cut <= 400", r["cut_mean"] <= 400, f"{r['cut_mean']:.1f}"))
         checks.append(("N=64000 speedup >= 50x", r["speedup"] >= 50, f"{r['speedup']:.1f}x"))
     for r in rows:
-        checks.append((f"N={r['n']} lightcuts work <= 3x embree time", r["work"] <= 3 * r["embree"],
-                       f"{r['work'] / max(r['embree'], 1e-9):.1f}x"))
+        checks.append((f"N={r['n']} lightcuts CPU <= 3x Embree CPU", r["cpu_ratio"] <= 3,
+                       f"{r['cpu_ratio']:.2f}x; phases: work / embree {r['work'] / max(r['embree'], 1e-9):.2f}x"))
     for label, ok, value in checks:
         print(f"target {label}: {'met' if ok else 'NOT met'} ({value})", file=out)
     return rows
@@ -136,8 +159,9 @@ def main(argv=None) -> int:
     parser.add_argument("--threads", type=int, default=None)
     parser.add_argument("--repeat", type=int, default=1,
                         help="run Lightcuts and the reference in turn this many times (medians)")
-    parser.add_argument("--block-cuts", action="store_true",
-                        help="coherent block cuts (seed sec. 3.2) instead of a cut per pixel")
+    parser.add_argument("--block-cuts", action=argparse.BooleanOptionalAction, default=None,
+                        help="coherent block cuts (seed sec. 3.2; the default, as in RenderSettings); "
+                             "--no-block-cuts: a cut per pixel")
     args = parser.parse_args(argv)
     run(args.sizes, args.width, args.height, args.ref_pixels, args.error, args.max_cut, args.threads,
         block_cuts=args.block_cuts, repeat=args.repeat)
