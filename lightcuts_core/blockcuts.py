@@ -612,17 +612,22 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
                 continue
             shared = forest.shared[r_node]
             other = forest.other[r_node]
-            counts = groups.end[r_g] - groups.start[r_g]
-            rep_, within = _expand(groups.start[r_g], counts)
-            pt = (groups.start[r_g][rep_] + within).astype(np.int32)
-            parent_mgv = pool.take(r_off[rep_] + within)  # (3, E)
-            other_pt = np.take(other, rep_)
+            r_start = groups.start[r_g]
+            counts = groups.end[r_g] - r_start
+            # per pair (point k of entry e): pt = start_e + k, slot = off_e + k,
+            # as repeat(start_e - first_e) + arange with first_e = the entry's
+            # first pair
+            first = np.cumsum(counts) - counts
+            pair = np.arange(int(counts.sum()), dtype=np.int64)
+            pt = (np.repeat(r_start - first, counts) + pair).astype(np.int32)
+            parent_mgv = pool.take(np.repeat(r_off - first, counts) + pair)  # (3, E)
+            other_pt = np.repeat(other, counts)
         # The other child: one shadow ray per point of the block.
         o_mgv = _gather_kind(forest, scene, pts, pt, other_pt, tracer, offset_scale, timer,
                              stats_rays, n_points)
         with timer("cut_selection"):
             base = pool.append(o_mgv)
-            o_off = base + np.r_[0, np.cumsum(counts)[:-1]]
+            o_off = base + first
         with timer("shading"):
             # n -> s, o: the cut sum changes by (M*G*V_o - M*G*V_n) * I_o
             _add_cut_change(radiance, indirect, forest, pt, other_pt, o_mgv, parent_mgv)
