@@ -348,8 +348,8 @@ class _Pool:
         return self.size - n
 
     def take(self, slots):
-        """(3, E) M*G*V of slots (E,)."""
-        return np.stack([np.take(self.data[c], slots) for c in range(3)])
+        """M*G*V of slots (E,): a list of the 3 channels (E,)."""
+        return [np.take(self.data[c], slots) for c in range(3)]
 
 
 class _CutSums:
@@ -388,7 +388,7 @@ def _cut_sums(forest) -> _CutSums:
 
 
 def _add_cut_change(radiance, indirect, forest, pt, node, mgv_new, mgv_old=None):
-    """radiance (P,3) float64 += (mgv_new (E,3) - mgv_old (3,E)) * I_node per point
+    """radiance (P,3) float64 += (mgv_new (E,3) - mgv_old (3 x (E,))) * I_node per point
     pt (E,), for nodes node (E,) (mgv_old None: 0), with _CutSums'
     intensities, in float64, channel by channel on contiguous columns;
     indirect (P,3) or None: += the part whose node is in the indirect (VPL)
@@ -619,8 +619,8 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
             # first pair
             first = np.cumsum(counts) - counts
             pair = np.arange(int(counts.sum()), dtype=np.int64)
-            pt = (np.repeat(r_start - first, counts) + pair).astype(np.int32)
-            parent_mgv = pool.take(np.repeat(r_off - first, counts) + pair)  # (3, E)
+            pt = np.repeat(r_start - first, counts) + pair  # (intp: eval_mg's gathers take it as is)
+            parent_mgv = pool.take(np.repeat(r_off - first, counts) + pair)  # 3 x (E,)
             other_pt = np.repeat(other, counts)
         # The other child: one shadow ray per point of the block.
         o_mgv = _gather_kind(forest, scene, pts, pt, other_pt, tracer, offset_scale, timer,
