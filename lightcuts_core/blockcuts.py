@@ -42,12 +42,12 @@ import numpy as np
 
 from .bounds import BOUND_INFLATE, BOX_MARGIN, _cone_frames, emitter_cos_ub_framed
 from . import lightcuts as _lightcuts
-from .lightcuts import (KINDS, LUM, CutResult, LightForest, _bound_tables, _error_bounds, _gather_kind, _limit_to_budget,
+from .lightcuts import (KINDS, CutResult, LightForest, _bound_tables, _error_bounds, _gather_kind, _limit_to_budget,
                         _refine_tables)
+from .shading import luminance
 from .shadow import shadow_offset
 from .timing import PhaseTimer
 
-LUM64 = LUM.astype(np.float64)
 INV_PI = np.float32(1 / np.pi)
 INV_2PI = np.float32(0.5 / np.pi)
 CONE_DEFLATE = np.float32(1e-5)  # float32 slack on cones measured from the points
@@ -270,7 +270,7 @@ def _group_errors(forest: LightForest, groups: _Groups, g, nodes, timer, visibil
             ub = group_upper_bound_mg(kind, np.take(groups.table, g[sel], axis=0), forest.bbox_min[nd],
                                       forest.bbox_max[nd], node_cone, min_d2)
             with np.errstate(invalid="ignore"):
-                e = (ub * forest.intensity[nd]) @ LUM
+                e = luminance(ub * forest.intensity[nd])
             err[sel] = np.where(np.isnan(e), np.inf, e)
         if visibility is not None:
             _block_invisibility(err, visibility, groups, g, nodes)
@@ -499,7 +499,7 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
     while True:
         with timer("cut_selection"):
             n_groups = groups.start.size
-            lum = radiance @ LUM64
+            lum = luminance(radiance)
             # Threshold of a block: error x the smallest estimate of its points.
             act = np.flatnonzero(groups.active)
             act = act[np.argsort(groups.start[act])]

@@ -27,6 +27,7 @@ import numpy as np
 
 from . import bounds as _bounds
 from .lighttree import build_light_tree
+from .shading import luminance
 from .shadow import shadow_offset, shadowed_mg
 from .timing import PhaseTimer
 
@@ -483,7 +484,7 @@ class FullVisibility:
             lb = lower_bound_mg(kind, points, np.take(pt, sel), np.take(forest.bbox_min, nd, axis=0),
                                 np.take(forest.bbox_max, nd, axis=0), np.take(forest.cone_axis, nd, axis=0),
                                 np.take(forest.cone_cos, nd), spot_free=np.take(self.spot_free, nd))
-            out[sel] = (lb * np.take(forest.intensity, nd, axis=0)) @ LUM
+            out[sel] = luminance(lb * np.take(forest.intensity, nd, axis=0))
         return out
 
     def _batch(self, points):

@@ -14,11 +14,11 @@ import numpy as np
 from .camera import filter_weights, generate_rays, sample_offsets
 from .cancel import Cancelled
 from .blockcuts import refine_block_cuts
-from .lightcuts import LUM, LightForest, refine_cuts
+from .lightcuts import LightForest, refine_cuts
 from .raytrace import Tracer, default_threads
 from .reference import reference_shade
 from .scene import Scene, face_normals
-from .shading import ShadingPoints
+from .shading import ShadingPoints, luminance
 from .shadow import shadow_offset
 from .timing import PhaseTimer, merge_timings
 
@@ -415,7 +415,7 @@ class Renderer:
             s_rays[sample] = res.shadow_rays
             if s_indirect is not None and res.indirect is not None:
                 s_indirect[sample] = res.indirect
-            lum = res.radiance @ LUM.astype(np.float64)
+            lum = luminance(res.radiance)
             with np.errstate(divide="ignore", invalid="ignore"):
                 s_err[sample] = np.where(res.error_bound > 0, res.error_bound / lum, 0.0)
             blocks = res.timings.pop("block_size", None)

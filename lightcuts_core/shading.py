@@ -42,11 +42,16 @@ ONE = np.float32(1)
 
 
 def luminance(rgb: np.ndarray) -> np.ndarray:
-    """Rec. 709 luminance over the last axis: (..., 3) -> (...)."""
+    """Rec. 709 luminance over the last axis: (..., 3) -> (...), in rgb's
+    float type (float32 unless float64). Weighted column sums, not a matrix
+    product: a BLAS gemv may start BLAS threads that spin on the cores the
+    render threads need (measured: 12% more CPU for a render)."""
     rgb = np.asarray(rgb)
-    if rgb.dtype == np.float64:
-        return rgb @ LUMINANCE.astype(np.float64)
-    return rgb @ LUMINANCE
+    weights = LUMINANCE.astype(np.float64) if rgb.dtype == np.float64 else LUMINANCE
+    out = rgb[..., 0] * weights[0]
+    out += rgb[..., 1] * weights[1]
+    out += rgb[..., 2] * weights[2]
+    return out
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
