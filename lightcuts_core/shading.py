@@ -432,7 +432,10 @@ def _eval_mg_fast(kind, points, point_idx, lights, light_idx, ray_offset=None):
     if point_idx is not None:
         point_idx = np.asarray(point_idx)
     fl = _fast_lights(kind, lights)
-    mg = np.empty((r, 3), np.float32)
+    # (r,3) in column-major order: every channel a contiguous column, for
+    # the column loops below and the callers' per-channel passes (the block
+    # cuts' M*G*V pool and running sums)
+    mg = np.empty((r, 3), np.float32, order="F")
     wi = np.empty((r, 3), np.float32)
     dist = np.empty(r, np.float32)
     lit = None if ray_offset is None else np.empty(r, bool)

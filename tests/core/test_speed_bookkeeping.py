@@ -1,0 +1,109 @@
+"""Pieces behind the speed work of issue 2: the block cuts' running cut sums
+(blockcuts._CutSums), the BLAS-free luminance, the Tracer's Embree CPU
+time and the benchmark's command line (on a tiny room; it measures nothing
+here, the figures come from `make bench`)."""
+
+import io
+
+import numpy as np
+
+from lightcuts_core import bench, testscenes
+from lightcuts_core.blockcuts import _add_cut_change, _cut_sums
+from lightcuts_core.render import Renderer, RenderSettings
+from lightcuts_core.shading import LUMINANCE, luminance
+
+
+def test_cut_sum_intensities_are_exact_sums_of_the_leaves():
+    """Every internal node's float64 intensity is the sum of its children's,
+    exactly (the running sum's update relies on it), and the leaves keep
+    their float32 intensities."""
+    scene = testscenes.room_with_point_lights(300, 16, 12)
+    forest = Renderer(scene, threads=1).forest
+    sums = _cut_sums(forest).intensity64  # (3, K)
+    internal = np.flatnonzero(forest.shared >= 0)
+    assert internal.size > 0
+    np.testing.assert_array_equal(sums[:, internal],
+                                  sums[:, forest.shared[internal]] + sums[:, forest.other[internal]])
+    np.testing.assert_array_equal(sums[:, forest.leaf].T, forest.intensity[forest.leaf].astype(np.float64))
+    # internal nodes are within float32 rounding of the forest's intensities
+    np.testing.assert_allclose(sums[:, internal].T, forest.intensity[internal], rtol=1e-5)
+
+
+def test_running_cut_sum_has_no_cancellation():
+    """The block cuts' running sum (blockcuts._add_cut_change) stays the sum
+    over the current cut of M*G*V * I even where the first estimates are far
+    above the final value: the root's M*G*V is 1, every refinement's other
+    child gets M*G*V <= 1e-3 (a mostly shadowed point), down to the leaves,
+    so the final sum is ~200x below the root's estimate. A float32 update
+    ((o - p) * I in float32) is off by ~1e-4 here; the float64 one matches
+    the direct sum over the final cut to 1e-12."""
+    scene = testscenes.room_with_point_lights(300, 16, 12)
+    forest = Renderer(scene, threads=1).forest
+    rng = np.random.default_rng(5)
+    k = forest.rep.shape[0]
+    mgv = np.zeros((k, 3), np.float32)  # M*G*V of every node when it enters the cut
+    root = int(forest.roots[0])
+    mgv[root] = 1.0
+    radiance = np.zeros((1, 3))
+    _add_cut_change(radiance, None, forest, np.zeros(1, np.intp), np.array([root]), mgv[[root]])
+    cut = np.array([root])
+    while True:  # a round refines every internal node of the cut (one tree level)
+        parents = cut[forest.shared[cut] >= 0]
+        if parents.size == 0:
+            break
+        shared, other = forest.shared[parents], forest.other[parents]
+        mgv[shared] = mgv[parents]
+        mgv[other] = (rng.random((other.size, 3)) * 1e-3).astype(np.float32)
+        old = [mgv[parents, c] for c in range(3)]
+        _add_cut_change(radiance, None, forest, np.zeros(other.size, np.intp), other, mgv[other], old)
+        cut = np.concatenate([cut[forest.shared[cut] < 0], shared, other])
+    assert forest.leaf[cut].all() and cut.size == scene.n_omni
+    direct = (mgv[cut].astype(np.float64) * forest.intensity[cut].astype(np.float64)).sum(axis=0)
+    first = float(forest.intensity[root].astype(np.float64).max())
+    assert first > 100 * direct.max()  # the cancellation this test is about
+    np.testing.assert_allclose(radiance[0], direct, rtol=1e-12)
+
+
+def test_block_radiance_split_into_direct_and_indirect_adds_up():
+    """With VPLs, the indirect part is kept by the same running sums: it is
+    at most the radiance and positive where VPLs light the point."""
+    scene = testscenes.room_with_point_lights(100, 20, 15)
+    renderer = Renderer(scene, threads=1)
+    res = renderer.render(RenderSettings(error=0.02, threads=1, visibility_grid=False, indirect=True,
+                                         vpl_count=200))
+    assert res.indirect is not None
+    assert (res.indirect >= -1e-9).all() and (res.indirect <= res.radiance + 1e-6).all()
+    assert res.indirect.sum() > 0
+
+
+def test_luminance_without_blas_matches_the_weights():
+    rng = np.random.default_rng(3)
+    for dtype in (np.float32, np.float64):
+        rgb = rng.random((5, 7, 3)).astype(dtype)
+        got = luminance(rgb)
+        assert got.dtype == dtype and got.shape == (5, 7)
+        want = (rgb.astype(np.float64) * LUMINANCE.astype(np.float64)).sum(axis=-1)
+        np.testing.assert_allclose(got, want, rtol=2e-7 if dtype == np.float32 else 1e-15)
+
+
+def test_tracer_counts_its_cpu_seconds():
+    scene = testscenes.room_with_point_lights(50, 32, 24)
+    renderer = Renderer(scene, threads=1)
+    before = renderer.tracer.cpu_seconds
+    renderer.render(RenderSettings(error=0.02, threads=1, visibility_grid=False))
+    spent = renderer.tracer.cpu_seconds - before
+    assert spent > 0
+
+
+def test_bench_prints_both_ratios_and_checks_the_cpu_one():
+    buf = io.StringIO()
+    rows = bench.run([200], 32, 24, ref_pixels=64, error=0.02, max_cut=1000, threads=1, repeat=1, out=buf)
+    out = buf.getvalue()
+    assert "coherent block cuts" in out  # RenderSettings' default
+    assert "CPU / Embree CPU" in out and "lightcuts work / embree time" in out
+    assert "lightcuts CPU <= 3x Embree CPU" in out
+    row = rows[0]
+    assert row["embree_cpu"] > 0 and row["cpu"] >= row["embree_cpu"]
+    buf = io.StringIO()
+    bench.run([200], 32, 24, ref_pixels=64, error=0.02, max_cut=1000, threads=1, block_cuts=False, out=buf)
+    assert "plain (a cut per pixel)" in buf.getvalue()
