@@ -333,7 +333,7 @@ class _Pool:
     new ones, and a split block hands each quadrant its sub-range."""
 
     def __init__(self, capacity):
-        self.data = np.zeros((3, max(capacity, 16)), np.float32)
+        self.data = np.zeros((3, max(capacity, 16)), np.float32)  # (lazily mapped zero pages)
         self.size = 0
 
     def append(self, values):
@@ -465,7 +465,9 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
         gids = groups.add(run_start, run_end, np.full(run_start.size, top), code[run_start])
         point_group = np.repeat(gids, run_end - run_start)
         stats_rays = np.zeros(n_points, np.int32)
-        pool = _Pool(n_points * 64)
+        # (slots per point ~ the cut size; np.zeros maps pages lazily, so
+        # room for 256 costs only what is used, and growing copies the pool)
+        pool = _Pool(n_points * 256)
 
         # Step 1: every block's cut starts with the root of every tree.
         n_roots = len(forest.roots)
