@@ -60,5 +60,7 @@ def shadowed_mg(kind, points, pt, light, scene, tracer, offset_scale, timer, kno
         blocked = tracer.occluded(origin, direction, tfar, threads=1)
     with timer("shading"):
         blocked = np.flatnonzero(blocked)
-        mg[blocked if all_lit else np.take(lit, blocked)] = 0
+        rows = blocked if all_lit else np.take(lit, blocked)
+        for c in range(3):  # (a channel at a time: eval_mg's fast path is column-major)
+            mg[:, c][rows] = 0
     return mg, pl
