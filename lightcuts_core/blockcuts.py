@@ -387,21 +387,28 @@ def _cut_sums(forest) -> _CutSums:
     return cache[1]
 
 
-def _add_cut_change(radiance, indirect, forest, pt, node, mgv_new, mgv_old=None):
+def _add_cut_change(radiance, indirect, forest, pt, node, mgv_new, mgv_old=None, counts=None):
     """radiance (P,3) float64 += (mgv_new (E,3) - mgv_old (3 x (E,))) * I_node per point
-    pt (E,), for nodes node (E,) (mgv_old None: 0), with _CutSums'
-    intensities, in float64, channel by channel on contiguous columns;
-    indirect (P,3) or None: += the part whose node is in the indirect (VPL)
-    tree."""
+    pt (E,) (mgv_old None: 0), with _CutSums' intensities, in float64,
+    channel by channel on contiguous columns. node (E,) per pair, or with
+    counts (R,) per entry: entry r's node for its counts[r] consecutive
+    pairs (its intensities repeated, not gathered per pair). indirect (P,3)
+    or None: += the part whose node is in the indirect (VPL) tree."""
     intensity64 = _cut_sums(forest).intensity64
     n = radiance.shape[0]
-    sel = np.flatnonzero(np.take(forest.group, node) == 1) if indirect is not None else None
+
+    def per_pair(values):
+        return values if counts is None else np.repeat(values, counts)
+
+    sel = None
+    if indirect is not None:
+        sel = np.flatnonzero(per_pair(np.take(forest.group, node) == 1))
     for c in range(3):
         if mgv_old is None:
             w = mgv_new[:, c].astype(np.float64)
         else:
             w = np.subtract(mgv_new[:, c], mgv_old[c], dtype=np.float64)
-        w *= np.take(intensity64[c], node)
+        w *= per_pair(np.take(intensity64[c], node))
         radiance[:, c] += np.bincount(pt, weights=w, minlength=n)
         if sel is not None and sel.size:
             indirect[:, c] += np.bincount(np.take(pt, sel), weights=np.take(w, sel), minlength=n)
@@ -632,7 +639,7 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
             o_off = base + first
         with timer("shading"):
             # n -> s, o: the cut sum changes by (M*G*V_o - M*G*V_n) * I_o
-            _add_cut_change(radiance, indirect, forest, pt, other_pt, o_mgv, parent_mgv)
+            _add_cut_change(radiance, indirect, forest, pt, other, o_mgv, parent_mgv, counts)
         with timer("cut_selection"):
             e_g = np.repeat(r_g, 2)
             e_node = np.stack([shared, other], axis=1).reshape(-1).astype(np.int32)
