@@ -24,8 +24,9 @@ invisible from every grid cell of the block's points (up to BLOCK_CELLS).
 Points are processed in Morton (Z) order of their pixel coordinates, so every
 quadtree block is a contiguous run of points; per-point estimates M*G*V of a
 block's cut node live in a pool, block-contiguous, and a quadrant's slice is
-a sub-slice of its parent's. The running estimate that sets the thresholds
-is kept in luminance only.
+a sub-slice of its parent's. Every point's cut sum (its radiance) is kept up
+to date at each refinement, exactly in float64 (_CutSums); its luminance is
+the running estimate that sets the thresholds.
 
 Measured (bench_extensions, 320x240, error 0.02): 4x4 blocks, coherence
 0.8 and no split by cut size render 15-40% faster than plain Lightcuts on
