@@ -188,6 +188,15 @@ def _block_invisibility(err, grid, groups, g, nodes):
     return err
 
 
+def _row_sum(a):
+    """(R,3) -> (R,): a[:,0] + a[:,1] + a[:,2], in that order (as numpy's
+    sum over an axis of 3 adds them; column adds avoid its slow reduction
+    over a short axis)."""
+    out = a[:, 0] + a[:, 1]
+    out += a[:, 2]
+    return out
+
+
 def group_upper_bound_mg(kind, rows, bbox_min, bbox_max, node_cone=None, min_d2=None):
     """Upper bound (R,3) of M*G over every light of a node and every point of
     a block, for R (block, node box) pairs: rows (R, _G_COLS) the blocks'
@@ -209,7 +218,7 @@ def group_upper_bound_mg(kind, rows, bbox_min, bbox_max, node_cone=None, min_d2=
         hi = bbox_max - rows[:, _G_PMIN]
     c = (lo + hi) * np.float32(0.5)
     h = (hi - lo) * np.float32(0.5)
-    margin = (np.abs(c) + h).sum(axis=1) * BOX_MARGIN
+    margin = _row_sum(np.abs(c) + h) * BOX_MARGIN
     # Receiver cosine max(0, dot(n, wi)) for n in the block's normal cone.
     cos_recv = emitter_cos_ub_framed(-c, h, margin, rows[:, _G_NFRAME].reshape(r, 3, 3),
                                      rows[:, _G_NCOS], rows[:, _G_NSIN])
@@ -227,7 +236,7 @@ def group_upper_bound_mg(kind, rows, bbox_min, bbox_max, node_cone=None, min_d2=
     if kind == "directional":
         return mat * BOUND_INFLATE
     gap = np.maximum(np.maximum(lo, -hi), 0)
-    d2 = (gap * gap).sum(axis=1)
+    d2 = _row_sum(gap * gap)
     if min_d2 is not None:
         d2 = np.maximum(d2, min_d2)
     inside = d2 <= 0
