@@ -546,7 +546,8 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
             e_err = _group_errors(forest, groups, e_g, e_node, timer, visibility)
             pulled = False
         with timer("cut_selection"):
-            cut_size = parked.counts(n_groups) + np.bincount(e_g, minlength=n_groups)
+            in_frontier = np.bincount(e_g, minlength=n_groups)
+            cut_size = parked.counts(n_groups) + in_frontier
             want = (e_err > threshold[e_g]) & (cut_size[e_g] < max_cut)
 
             # Coherence: a block still refining at split_cut nodes splits in
@@ -619,12 +620,15 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
 
         with timer("cut_selection"):
             # (only blocks that could exceed max_cut need the budget)
-            if want.any() and (cut_size + np.bincount(e_g, minlength=n_groups) > max_cut).any():
+            if want.any() and (cut_size + in_frontier > max_cut).any():
                 want = _limit_to_budget(want, e_g, e_err, max_cut - cut_size, n_groups)
-            keep = ~want
-            parked.add(e_g[keep], e_node[keep], e_err[keep], e_off[keep])
-            r_g, r_node, r_off, r_err = e_g[want], e_node[want], e_off[want], e_err[want]
-            r_lz = e_lz[want]
+            # (index arrays once, then gathers: cheaper than 9 boolean masks)
+            keep = np.flatnonzero(~want)
+            want = np.flatnonzero(want)
+            parked.add(np.take(e_g, keep), np.take(e_node, keep), np.take(e_err, keep), np.take(e_off, keep))
+            r_g, r_node, r_off, r_err = (np.take(e_g, want), np.take(e_node, want), np.take(e_off, want),
+                                         np.take(e_err, want))
+            r_lz = np.take(e_lz, want)
             if r_g.size == 0:
                 e_g, e_node, e_err, e_off = r_g, r_node, e_err[:0], r_off
                 e_lz = r_lz
