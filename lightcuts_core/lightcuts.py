@@ -760,16 +760,6 @@ def refine_cuts(points, forest: LightForest, scene, tracer, error: float = 0.02,
     return CutResult(radiance, parked.live.copy(), stats_rays, err_sum, timings, indirect)
 
 
-def group_radiance(forest, pt, node, contrib, n_points, group: int = 1):
-    """(P,3) float64 sum of contrib (E,3) over the cut entries whose node is
-    in ``group`` (1: indirect); None when the forest has no such node."""
-    if not forest.has_indirect:
-        return None
-    sel = np.flatnonzero(np.take(forest.group, node) == group)
-    p, c = np.take(pt, sel), np.take(contrib, sel, axis=0)
-    return np.stack([np.bincount(p, weights=c[:, k], minlength=n_points) for k in range(3)], axis=1)
-
-
 def _limit_to_budget(want, f_pt, f_err, budget, n_points):
     """Where a point wants more refinements than its budget allows, keep only
     its `budget` largest errors (the greedy order of Walter 2005).
