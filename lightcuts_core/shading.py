@@ -351,11 +351,6 @@ def _light_table(lights, names: tuple, width: int) -> np.ndarray:
     return hit[1]
 
 
-def _light_rows4(lights, name: str) -> np.ndarray:
-    """The (N,4) padded copy of a light array, cached on the lights object."""
-    return _light_table(lights, (name,), 4)
-
-
 def _point_tables(points: ShadingPoints):
     """Per-point tables for eval_mg (cached on the batch): geo (P,8) float32
     [position, shading normal, glossy flag, 0]; diffuse (P,4) rho_d / pi;
