@@ -11,7 +11,7 @@ are bounded exactly only where that does not settle a node.
 import numpy as np
 import pytest
 
-from cut_bounds import assert_within_cut_bound
+from cut_bounds import assert_within_cut_bound, exact_and_lazy_runs
 from lightcuts_core import testscenes
 from lightcuts_core.render import Renderer, RenderSettings
 
@@ -117,24 +117,12 @@ def test_lazy_bounds_in_block_cuts(monkeypatch, tmp_path, grid):
     block bounds, cuts within 1% of exact-bound refinement, every pixel
     within its cut's bound; with the grid, lazy entries are still culled
     (the cut does not grow beyond 1% either)."""
-    from lightcuts_core import blockcuts, lightcuts
+    from lightcuts_core import blockcuts
     scene = testscenes.partition_room(1000, 48, 36)
     renderer = Renderer(scene, threads=1)
     settings = RenderSettings(block_cuts=True, visibility_grid=grid, visibility_cache_dir=str(tmp_path),
                               threads=1)
-    counted = []
-    bounds = blockcuts._group_errors
-
-    def counting(forest, groups, g, nodes, timer, visibility=None):
-        counted[-1] += g.size
-        return bounds(forest, groups, g, nodes, timer, visibility)
-
-    monkeypatch.setattr(blockcuts, "_group_errors", counting)
-    runs = {}
-    for name, depth in (("exact", 0), ("lazy", lightcuts.LAZY_DEPTH)):
-        monkeypatch.setattr(lightcuts, "LAZY_DEPTH", depth)
-        counted.append(0)
-        runs[name] = renderer.render(settings)
+    runs, counted = exact_and_lazy_runs(monkeypatch, renderer, settings, blockcuts, "_group_errors")
     assert counted[1] < 0.85 * counted[0]
     hit = runs["exact"].alpha > 0
     cut_exact, cut_lazy = runs["exact"].cut_size[hit].mean(), runs["lazy"].cut_size[hit].mean()

@@ -14,7 +14,7 @@ the criterion guarantees, and which the second test checks at 0.02.
 import numpy as np
 import pytest
 
-from cut_bounds import assert_within_cut_bound
+from cut_bounds import assert_within_cut_bound, exact_and_lazy_runs
 from lightcuts_core import testscenes
 from lightcuts_core.render import Renderer, RenderSettings
 
@@ -157,19 +157,7 @@ def test_lazy_bounds_skip_exact_bounds_but_not_the_criterion(monkeypatch):
     scene = testscenes.partition_room(1000, 48, 36)
     renderer = Renderer(scene, threads=1)
     settings = RenderSettings(block_cuts=False, visibility_grid=False, threads=1)
-    counted = []
-    bounds = lightcuts._error_bounds
-
-    def counting(forest, points, pt, nodes, timer):
-        counted[-1] += pt.size
-        return bounds(forest, points, pt, nodes, timer)
-
-    monkeypatch.setattr(lightcuts, "_error_bounds", counting)
-    runs = {}
-    for name, depth in (("exact", 0), ("lazy", lightcuts.LAZY_DEPTH)):
-        monkeypatch.setattr(lightcuts, "LAZY_DEPTH", depth)
-        counted.append(0)
-        runs[name] = renderer.render(settings)
+    runs, counted = exact_and_lazy_runs(monkeypatch, renderer, settings, lightcuts, "_error_bounds")
     assert counted[1] < 0.8 * counted[0]
     hit = runs["exact"].alpha > 0
     cut_exact, cut_lazy = runs["exact"].cut_size[hit].mean(), runs["lazy"].cut_size[hit].mean()

@@ -64,6 +64,12 @@ def assert_same_bits(fast, general):
         np.testing.assert_array_equal(bits(f), bits(g))
 
 
+def assert_fast_is_general(kind, points, pt, lights, light, general_lights=None):
+    """_eval_mg_fast(lights) == _eval_mg_general(general_lights or lights), bit for bit."""
+    assert_same_bits(shading._eval_mg_fast(kind, points, pt, lights, light),
+                     shading._eval_mg_general(kind, points, pt, general_lights or lights, light))
+
+
 @pytest.fixture(params=[0, 1, 2])
 def case(request):
     rng = np.random.default_rng(request.param)
@@ -96,8 +102,7 @@ def test_fast_path_without_point_index(case, kind, monkeypatch):
     rng, points, lights = case
     monkeypatch.setattr(shading, "EVAL_CHUNK", 128)  # slices of the point tables
     light = rng.integers(0, 200, len(points))
-    assert_same_bits(shading._eval_mg_fast(kind, points, None, lights, light),
-                     shading._eval_mg_general(kind, points, None, lights, light))
+    assert_fast_is_general(kind, points, None, lights, light)
 
 
 def test_vpl_cases_without_clamp_and_without_vpls(case):
@@ -106,8 +111,7 @@ def test_vpl_cases_without_clamp_and_without_vpls(case):
     light = rng.integers(0, 200, 3000)
     for n_vpl, clamp in ((80, 0.0), (0, 0.3), (200, 1.5)):
         lights = types.SimpleNamespace(**{**vars(lights), "n_vpl": n_vpl, "vpl_clamp": clamp})
-        assert_same_bits(shading._eval_mg_fast("oriented", points, pt, lights, light),
-                         shading._eval_mg_general("oriented", points, pt, lights, light))
+        assert_fast_is_general("oriented", points, pt, lights, light)
 
 
 def test_lights_as_a_dict(case):
@@ -116,8 +120,7 @@ def test_lights_as_a_dict(case):
     light = rng.integers(0, 200, 2000)
     as_dict = dict(vars(lights))
     for kind in ("omni", "oriented"):
-        assert_same_bits(shading._eval_mg_fast(kind, points, pt, as_dict, light),
-                         shading._eval_mg_general(kind, points, pt, lights, light))
+        assert_fast_is_general(kind, points, pt, as_dict, light, general_lights=lights)
 
 
 def test_light_table_cache_follows_replaced_arrays(case):
