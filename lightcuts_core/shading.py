@@ -344,7 +344,7 @@ def _light_table(lights, names: tuple, width: int) -> np.ndarray:
 
     if isinstance(lights, dict) or not hasattr(lights, "__dict__"):
         return build()
-    cache = lights.__dict__.setdefault("_rows4_cache", {})
+    cache = lights.__dict__.setdefault("_light_table_cache", {})
     hit = cache.get(names)
     if hit is None or any(a is not b for a, b in zip(hit[0], arrays)):
         hit = cache[names] = (arrays, build())
