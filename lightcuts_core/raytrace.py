@@ -21,6 +21,16 @@ from embreex.mesh_construction import TriangleMesh
 _MIN_RAYS_PER_THREAD = 32768
 
 
+def _ray_rows(a) -> np.ndarray:
+    """(R,3) float32 rays' origins or directions for Embree: a float32 (R,3)
+    view of wider rows (e.g. the first 3 columns of (R,4) rows) is passed as
+    is, since embreex reads its arrays through their strides; anything else
+    is converted to a contiguous float32 array."""
+    if isinstance(a, np.ndarray) and a.dtype == np.float32 and a.ndim == 2 and a.strides[1] == 4:
+        return a
+    return np.ascontiguousarray(a, np.float32)
+
+
 def default_threads() -> int:
     """Usable cores (respects CPU affinity)."""
     try:
@@ -121,8 +131,8 @@ class Tracer:
     def occluded(self, origin: np.ndarray, direction: np.ndarray, tfar: np.ndarray,
                  threads: int | None = None) -> np.ndarray:
         """Shadow rays: (R,) bool, True where something lies within (0, tfar)."""
-        origin = np.ascontiguousarray(origin, np.float32)
-        direction = np.ascontiguousarray(direction, np.float32)
+        origin = _ray_rows(origin)
+        direction = _ray_rows(direction)
         tfar = np.ascontiguousarray(tfar, np.float32)
         n = origin.shape[0]
         blocked = np.empty(n, bool)

@@ -17,12 +17,15 @@ def shadow_offset(scene) -> float:
 
 
 def _ray_origins(points, offset_scale):
-    """(P,3) shadow-ray origins x + geo_normal * offset, computed once per
-    batch of shading points and kept on it."""
+    """(P,4) float32 shadow-ray origins x + geo_normal * offset in columns
+    0-2 (16-byte rows: np.take moves them with one fixed-size copy, ~2x
+    faster than 12-byte rows), computed once per batch of shading points and
+    kept on it."""
     cached = getattr(points, "_shadow_origins", None)
     if cached is None or cached[0] != float(offset_scale):
-        origin = points.geo_normal * np.float32(offset_scale)
-        origin += points.position
+        origin = np.zeros((points.position.shape[0], 4), np.float32)
+        np.multiply(points.geo_normal, np.float32(offset_scale), out=origin[:, :3])
+        origin[:, :3] += points.position
         cached = (float(offset_scale), origin)
         points._shadow_origins = cached
     return cached[1]
@@ -53,7 +56,8 @@ def shadowed_mg(kind, points, pt, light, scene, tracer, offset_scale, timer, kno
             pl = np.take(pt, lit)
             direction = np.take(wi, lit, axis=0)
             tfar = np.take(tfar, lit)
-        origin = np.take(_ray_origins(points, offset_scale), pl, axis=0)
+        # ((R,3) view of the gathered rows: Embree reads strided rows as is)
+        origin = np.take(_ray_origins(points, offset_scale), pl, axis=0)[:, :3]
         if kind == "directional":
             tfar[~np.isfinite(tfar)] = np.float32(1e30)
     with timer("shadow_rays"):
