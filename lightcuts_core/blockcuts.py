@@ -39,6 +39,8 @@ inherits its parent's cut size and splits again, down to single pixels.
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 
 from .bounds import BOUND_INFLATE, BOX_MARGIN, _cone_frames, emitter_cos_ub_framed
@@ -342,15 +344,31 @@ class _Pool:
     slots to the child that shares its representative, the other child gets
     new ones, and a split block hands each quadrant its sub-range."""
 
+    # Per thread, the buffer of the thread's last tile, reused by its next
+    # one: a new buffer's pages are mapped (and zeroed by the kernel) at
+    # first touch, ~1,800 page faults per 64x64 tile. Every slot is written
+    # before it is read, so the old contents do not matter.
+    _spare = threading.local()
+
     def __init__(self, capacity):
-        self.data = np.zeros((3, max(capacity, 16)), np.float32)  # (lazily mapped zero pages)
+        capacity = max(capacity, 16)
+        data = getattr(self._spare, "data", None)
+        self._spare.data = None  # (in use: not shared with another pool of the thread)
+        if data is None or data.shape[1] < capacity:
+            data = np.empty((3, capacity), np.float32)
+        self.data = data
         self.size = 0
+
+    def release(self):
+        """Hand the buffer to the thread's next pool (this one is done)."""
+        self._spare.data = self.data
+        self.data = None
 
     def append(self, values):
         """Append values (n,3); returns the first slot."""
         n = values.shape[0]
         if self.size + n > self.data.shape[1]:
-            grown = np.zeros((3, max(2 * self.data.shape[1], self.size + n)), np.float32)
+            grown = np.empty((3, max(2 * self.data.shape[1], self.size + n)), np.float32)
             grown[:, : self.size] = self.data[:, : self.size]
             self.data = grown
         self.data[:, self.size: self.size + n] = values.T
@@ -482,8 +500,8 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
         gids = groups.add(run_start, run_end, np.full(run_start.size, top), code[run_start])
         point_group = np.repeat(gids, run_end - run_start)
         stats_rays = np.zeros(n_points, np.int32)
-        # (slots per point ~ the cut size; np.zeros maps pages lazily, so
-        # room for 256 costs only what is used, and growing copies the pool)
+        # (slots per point ~ the cut size; pages are mapped at first touch,
+        # so room for 256 costs only what is used; growing copies the pool)
         pool = _Pool(n_points * 256)
 
         # Step 1: every block's cut starts with the root of every tree.
@@ -683,6 +701,7 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
                 _block_invisibility(lz_err, visibility, groups, np.take(e_g, lazy), np.take(e_node, lazy))
                 e_err[lazy] = lz_err
 
+    pool.release()
     with timer("shading"):
         pk_g, pk_node, pk_err, pk_off = parked.arrays()
         n_groups = groups.start.size

@@ -1,15 +1,18 @@
 """Pieces behind the speed work of issue 2: the block cuts' running cut sums
-(blockcuts._CutSums), the BLAS-free luminance, the Tracer's Embree CPU
-time and the benchmark's command line (on a tiny room; it measures nothing
-here, the figures come from `make bench`)."""
+(blockcuts._CutSums) and their reused M*G*V pool, the BLAS-free luminance,
+the Tracer's Embree CPU time and strided ray rows, and the benchmark's
+command line (on a tiny room; it measures nothing here, the figures come
+from `make bench`)."""
 
 import io
 
 import numpy as np
 
 from lightcuts_core import bench, testscenes
-from lightcuts_core.blockcuts import _add_cut_change, _cut_sums
-from lightcuts_core.render import Renderer, RenderSettings
+from lightcuts_core.blockcuts import _add_cut_change, _cut_sums, _Pool, refine_block_cuts
+from lightcuts_core.camera import generate_rays
+from lightcuts_core.raytrace import Tracer
+from lightcuts_core.render import Renderer, RenderSettings, shading_points
 from lightcuts_core.shading import LUMINANCE, luminance
 
 
@@ -107,3 +110,58 @@ def test_bench_prints_both_ratios_and_checks_the_cpu_one():
     buf = io.StringIO()
     bench.run([200], 32, 24, ref_pixels=64, error=0.02, max_cut=1000, threads=1, block_cuts=False, out=buf)
     assert "plain (a cut per pixel)" in buf.getvalue()
+
+
+def test_pool_buffer_passes_to_the_next_pool_of_the_thread_only_when_released():
+    first = _Pool(1000)
+    first.append(np.ones((10, 3), np.float32))
+    buffer = first.data
+    busy = _Pool(10)  # while `first` is in use: a buffer of its own
+    assert busy.data is not buffer
+    first.release()
+    assert _Pool(500).data is buffer  # big enough: reused
+    assert _Pool(10).data is not buffer  # (taken by the pool above, not released)
+
+
+def test_block_cuts_never_read_a_reused_pool_slot_before_writing_it():
+    """Two tiles in a row on one thread: the second reuses the first's pool
+    buffer, here filled with NaN in between; its result is bit for bit the
+    same as the first's, so no slot is read before it is written."""
+    scene = testscenes.room_with_point_lights(300, 32, 24)
+    renderer = Renderer(scene, threads=1)
+    forest = renderer.light_setup(RenderSettings(threads=1, visibility_grid=False).validate()).forest
+    ys, xs = np.divmod(np.arange(32 * 24), 32)
+    origin, direction = generate_rays(scene, xs + 0.5, ys + 0.5)
+    hit, points = shading_points(scene, renderer.tri_normal_geo, origin, direction,
+                                 renderer.tracer.intersect(origin, direction))
+    xy = np.stack([xs[hit], ys[hit]], axis=1)
+
+    def tile():
+        return refine_block_cuts(points, xy, forest, scene, renderer.tracer, 0.02, 1000, renderer.offset_scale)
+
+    a = tile()
+    buffer = _Pool._spare.data
+    assert buffer is not None
+    buffer.fill(np.nan)
+    b = tile()
+    assert _Pool._spare.data is buffer  # reused, and handed back
+    assert np.isfinite(b.radiance).all()
+    np.testing.assert_array_equal(a.radiance, b.radiance)
+    np.testing.assert_array_equal(a.cut_size, b.cut_size)
+
+
+def test_tracer_takes_strided_ray_rows_as_contiguous_ones():
+    """Shadow-ray origins are the first 3 columns of (R,4) rows (shadow.py);
+    Embree reads them through their strides, with the same answers."""
+    scene = testscenes.room_with_point_lights(10, 8, 6)
+    tracer = Tracer(scene.tri_vertices, threads=1)
+    rng = np.random.default_rng(5)
+    lo, hi = scene.tri_vertices.reshape(-1, 3).min(0), scene.tri_vertices.reshape(-1, 3).max(0)
+    rows = np.zeros((4000, 4), np.float32)
+    rows[:, :3] = lo + rng.random((4000, 3)) * (hi - lo)
+    direction = rng.standard_normal((4000, 3)).astype(np.float32)
+    tfar = np.full(4000, float(np.linalg.norm(hi - lo)), np.float32)
+    strided = tracer.occluded(rows[:, :3], direction, tfar)
+    contiguous = tracer.occluded(np.ascontiguousarray(rows[:, :3]), direction, tfar)
+    assert 0 < strided.sum() < strided.size  # some blocked, some clear
+    np.testing.assert_array_equal(strided, contiguous)
