@@ -48,6 +48,16 @@ def filter_weights(offsets: np.ndarray, kind: str = "box", width: float = 1.0) -
     raise ValueError(f"unknown pixel filter {kind!r} (expected 'box' or 'gaussian')")
 
 
+def _rotate(local, rot):
+    """local (R,3) @ rot.T (rot (3,3)) as 3 column products: a BLAS gemm
+    over R rows would wake OpenBLAS's threads, which then spin on the
+    render's cores (~0.2 s of CPU per 640x480 frame)."""
+    out = local[:, 0:1] * rot[:, 0]
+    out += local[:, 1:2] * rot[:, 1]
+    out += local[:, 2:3] * rot[:, 2]
+    return out
+
+
 def generate_rays(scene, px: np.ndarray, py: np.ndarray):
     """Rays through image positions (px, py) in pixels (x to the right from
     the left edge, y down from the top edge), arrays (R,).
@@ -66,12 +76,12 @@ def generate_rays(scene, px: np.ndarray, py: np.ndarray):
     if scene.camera_type == "PERSP":
         half = math.tan(0.5 * scene.camera_fov)
         local = np.stack([sx * 2 * half, sy * 2 * half, -np.ones(n)], axis=-1)
-        direction = local @ rot.T
+        direction = _rotate(local, rot)
         direction /= np.linalg.norm(direction, axis=1, keepdims=True)
         origin = np.broadcast_to(eye, (n, 3))
     else:
         local = np.stack([sx * scene.camera_ortho_scale, sy * scene.camera_ortho_scale, np.zeros(n)], axis=-1)
-        origin = eye + local @ rot.T
+        origin = eye + _rotate(local, rot)
         direction = np.broadcast_to(-rot[:, 2], (n, 3))
     return np.ascontiguousarray(origin, np.float32), np.ascontiguousarray(direction, np.float32)
 

@@ -165,3 +165,31 @@ def test_tracer_takes_strided_ray_rows_as_contiguous_ones():
     contiguous = tracer.occluded(np.ascontiguousarray(rows[:, :3]), direction, tfar)
     assert 0 < strided.sum() < strided.size  # some blocked, some clear
     np.testing.assert_array_equal(strided, contiguous)
+
+
+def test_camera_rays_without_blas_match_the_matrix_product():
+    """generate_rays rotates by column products (camera._rotate), not a BLAS
+    gemm: the same rays as the camera matrix times the local ones."""
+    import dataclasses
+    from lightcuts_core.camera import look_at
+    base = testscenes.room_with_point_lights(10, 40, 30)
+    m = look_at((1.0, -3.0, 1.5), (0.2, 0.5, 0.7))
+    m[:3, :3] *= 2.5  # a scaled camera object: the scale is dropped
+    rng = np.random.default_rng(2)
+    px, py = rng.random(500) * 40, rng.random(500) * 30
+    rot = m[:3, :3] / 2.5
+    for kind in ("PERSP", "ORTHO"):
+        scene = dataclasses.replace(base, camera_to_world=m, camera_type=kind, camera_ortho_scale=3.0)
+        origin, direction = generate_rays(scene, px, py)
+        sx = (px - 20) / 40 + scene.camera_shift[0]
+        sy = (15 - py) / 40 + scene.camera_shift[1]
+        if kind == "PERSP":
+            half = np.tan(0.5 * scene.camera_fov)
+            want = np.stack([sx * 2 * half, sy * 2 * half, -np.ones(500)], axis=1) @ rot.T
+            want /= np.linalg.norm(want, axis=1, keepdims=True)
+            np.testing.assert_allclose(direction, want, atol=1e-6)
+            np.testing.assert_allclose(origin, np.broadcast_to(m[:3, 3], (500, 3)), atol=1e-6)
+        else:
+            want = m[:3, 3] + np.stack([sx * 3.0, sy * 3.0, np.zeros(500)], axis=1) @ rot.T
+            np.testing.assert_allclose(origin, want, atol=1e-5)
+            np.testing.assert_allclose(direction, np.broadcast_to(-rot[:, 2], (500, 3)), atol=1e-6)
