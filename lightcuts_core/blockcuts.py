@@ -291,11 +291,18 @@ def _group_errors(forest: LightForest, groups: _Groups, g, nodes, timer, visibil
 
 class _ParkedBlocks:
     """Block cut nodes that met the criterion when last checked: entries
-    (g, node, err, off) kept as chunks, joined only when entries must be
-    removed; count (G,) per block is kept up to date."""
+    (g, node, err, off) appended to growable arrays; a removed entry is only
+    marked dead (alive False), so removing copies nothing (rechecks and
+    splits used to join and copy every parked entry: 2.4M of them in a
+    64x64 tile of deep shadow). count (G,) per block of the live entries is
+    kept up to date."""
 
-    def __init__(self):
-        self.chunks = []
+    _DTYPES = (np.int64, np.int32, np.float32, np.int64)
+
+    def __init__(self, capacity=4096):
+        self.cols = [np.empty(max(capacity, 16), dt) for dt in self._DTYPES]
+        self.alive = np.empty(max(capacity, 16), bool)
+        self.size = 0
         self.count = np.zeros(0, np.int64)
 
     def _counts(self, g, sign):
@@ -310,29 +317,47 @@ class _ParkedBlocks:
             self.count = np.r_[self.count, np.zeros(n_groups - self.count.size, np.int64)]
         return self.count[:n_groups]
 
-    def add(self, g, node, err, off):
-        if g.size:
-            self.chunks.append((g, node, err, off))
-            self._counts(g, 1)
+    def add(self, g, node, err, off, rows=None):
+        """Append entries; rows (n,) int or None: only those rows of the
+        given arrays (gathered straight into the parked arrays)."""
+        n = g.size if rows is None else rows.size
+        if not n:
+            return
+        if self.size + n > self.alive.size:
+            cap = max(2 * self.alive.size, self.size + n)
+            for k, dt in enumerate(self._DTYPES):
+                grown = np.empty(cap, dt)
+                grown[: self.size] = self.cols[k][: self.size]
+                self.cols[k] = grown
+            grown = np.empty(cap, bool)
+            grown[: self.size] = self.alive[: self.size]
+            self.alive = grown
+        end = self.size + n
+        for col, values in zip(self.cols, (g, node, err, off)):
+            if rows is None:
+                col[self.size: end] = values
+            else:
+                np.take(values, rows, out=col[self.size: end], mode="clip")  # (clip: unbuffered; rows are valid)
+        self.alive[self.size: end] = True
+        self._counts(self.cols[0][self.size: end], 1)
+        self.size = end
 
     def arrays(self):
-        if not self.chunks:
-            return (np.zeros(0, np.int64), np.zeros(0, np.int32), np.zeros(0, np.float32),
-                    np.zeros(0, np.int64))
-        if len(self.chunks) > 1:
-            self.chunks = [tuple(np.concatenate(parts) for parts in zip(*self.chunks))]
-        return self.chunks[0]
+        """The live entries (g, node, err, off)."""
+        live = np.flatnonzero(self.alive[: self.size])
+        return tuple(np.take(col, live) for col in self.cols)
 
     def remove(self, select):
-        """Remove and return the entries for which select(g, node, err) is True."""
-        g, node, err, off = self.arrays()
+        """Remove and return the live entries for which select(g, node, err)
+        is True (called on every entry, dead ones included)."""
+        g, node, err = (col[: self.size] for col in self.cols[:3])
         out = select(g, node, err)
-        if not out.any():
-            return g[:0], node[:0], err[:0], off[:0]
-        keep = ~out
-        self.chunks = [(g[keep], node[keep], err[keep], off[keep])]
-        self._counts(g[out], -1)
-        return g[out], node[out], err[out], off[out]
+        out &= self.alive[: self.size]
+        hit = np.flatnonzero(out)
+        self.alive[hit] = False
+        taken = tuple(np.take(col, hit) for col in self.cols)
+        self._counts(taken[0], -1)
+        return taken
 
 
 class _Pool:
@@ -530,7 +555,7 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
     lazy_depth, lazy_factor = _lightcuts.LAZY_DEPTH, _lightcuts.LAZY_FACTOR
     lazy_ok = _refine_tables(forest).children[:, 6] != 0  # (the rule of refine_cuts)
 
-    parked = _ParkedBlocks()
+    parked = _ParkedBlocks(n_points * 256)  # (as the pool: pages are mapped at first touch)
     pulled = False
 
     while True:
@@ -643,7 +668,7 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
             # (index arrays once, then gathers: cheaper than 9 boolean masks)
             keep = np.flatnonzero(~want)
             want = np.flatnonzero(want)
-            parked.add(np.take(e_g, keep), np.take(e_node, keep), np.take(e_err, keep), np.take(e_off, keep))
+            parked.add(e_g, e_node, e_err, e_off, rows=keep)
             r_g, r_node, r_off, r_err = (np.take(e_g, want), np.take(e_node, want), np.take(e_off, want),
                                          np.take(e_err, want))
             r_lz = np.take(e_lz, want)

@@ -9,7 +9,7 @@ import io
 import numpy as np
 
 from lightcuts_core import bench, testscenes
-from lightcuts_core.blockcuts import _add_cut_change, _cut_sums, _Pool, refine_block_cuts
+from lightcuts_core.blockcuts import _add_cut_change, _cut_sums, _ParkedBlocks, _Pool, refine_block_cuts
 from lightcuts_core.camera import generate_rays
 from lightcuts_core.raytrace import Tracer
 from lightcuts_core.render import Renderer, RenderSettings, shading_points
@@ -193,3 +193,32 @@ def test_camera_rays_without_blas_match_the_matrix_product():
             want = m[:3, 3] + np.stack([sx * 3.0, sy * 3.0, np.zeros(500)], axis=1) @ rot.T
             np.testing.assert_allclose(origin, want, atol=1e-5)
             np.testing.assert_allclose(direction, np.broadcast_to(-rot[:, 2], (500, 3)), atol=1e-6)
+
+
+def test_parked_entries_removed_once_and_counted_per_block():
+    """_ParkedBlocks marks removed entries dead instead of copying the rest:
+    a removed entry is never returned again, the per-block counts follow,
+    and the live entries survive growth of the arrays."""
+    rng = np.random.default_rng(7)
+    parked = _ParkedBlocks(capacity=16)  # grows several times below
+    g = rng.integers(0, 5, 200)
+    node = np.arange(200, dtype=np.int32)
+    err = rng.random(200).astype(np.float32)
+    off = np.arange(200, dtype=np.int64) * 3
+    rows = np.flatnonzero(err > 0.2)
+    parked.add(g[:50], node[:50], err[:50], off[:50])
+    parked.add(g, node, err, off, rows=rows[rows >= 50])  # a subset, gathered in place
+    live = np.r_[np.arange(50), rows[rows >= 50]]
+    np.testing.assert_array_equal(parked.counts(5), np.bincount(g[live], minlength=5))
+    got = parked.remove(lambda g_, n_, e_: e_ > 0.7)
+    want = live[err[live] > 0.7]
+    np.testing.assert_array_equal(np.sort(got[1]), want)
+    np.testing.assert_array_equal(got[3], off[got[1]])
+    again = parked.remove(lambda g_, n_, e_: e_ > 0.7)  # already removed: nothing
+    assert again[0].size == 0
+    live = live[err[live] <= 0.7]
+    np.testing.assert_array_equal(parked.counts(5), np.bincount(g[live], minlength=5))
+    g_, node_, err_, off_ = parked.arrays()
+    np.testing.assert_array_equal(np.sort(node_), np.sort(live))
+    np.testing.assert_array_equal(err_, err[node_])
+    np.testing.assert_array_equal(g_, g[node_])
