@@ -289,6 +289,27 @@ def _group_errors(forest: LightForest, groups: _Groups, g, nodes, timer, visibil
     return err
 
 
+# Per thread, the pool's and the parked entries' arrays of the thread's last
+# tile, reused by its next one: new arrays' pages are mapped (and zeroed by
+# the kernel) at first touch, ~1,800 page faults per 64x64 tile for the pool
+# alone. Their old contents do not matter: every slot or entry is written
+# before it is read.
+_spare = threading.local()
+
+
+def _take_spare(name, capacity):
+    """The thread's spare arrays `name` (a list) if they hold `capacity`
+    elements, else None; taken out of the spare while in use (not shared
+    with another tile of the thread)."""
+    arrays = getattr(_spare, name, None)
+    setattr(_spare, name, None)
+    return arrays if arrays is not None and arrays[0].shape[-1] >= capacity else None
+
+
+def _give_spare(name, arrays):
+    setattr(_spare, name, arrays)
+
+
 class _ParkedBlocks:
     """Block cut nodes that met the criterion when last checked: entries
     (g, node, err, off) appended to growable arrays; a removed entry is only
@@ -300,10 +321,18 @@ class _ParkedBlocks:
     _DTYPES = (np.int64, np.int32, np.float32, np.int64)
 
     def __init__(self, capacity=4096):
-        self.cols = [np.empty(max(capacity, 16), dt) for dt in self._DTYPES]
-        self.alive = np.empty(max(capacity, 16), bool)
+        capacity = max(capacity, 16)
+        arrays = _take_spare("parked", capacity)
+        if arrays is None:
+            arrays = [np.empty(capacity, dt) for dt in self._DTYPES] + [np.empty(capacity, bool)]
+        self.cols, self.alive = arrays[:4], arrays[4]
         self.size = 0
         self.count = np.zeros(0, np.int64)
+
+    def release(self):
+        """Hand the arrays to the thread's next tile (this one is done)."""
+        _give_spare("parked", self.cols + [self.alive])
+        self.cols = self.alive = None
 
     def _counts(self, g, sign):
         n = int(g.max()) + 1 if g.size else 0
@@ -369,24 +398,15 @@ class _Pool:
     slots to the child that shares its representative, the other child gets
     new ones, and a split block hands each quadrant its sub-range."""
 
-    # Per thread, the buffer of the thread's last tile, reused by its next
-    # one: a new buffer's pages are mapped (and zeroed by the kernel) at
-    # first touch, ~1,800 page faults per 64x64 tile. Every slot is written
-    # before it is read, so the old contents do not matter.
-    _spare = threading.local()
-
     def __init__(self, capacity):
         capacity = max(capacity, 16)
-        data = getattr(self._spare, "data", None)
-        self._spare.data = None  # (in use: not shared with another pool of the thread)
-        if data is None or data.shape[1] < capacity:
-            data = np.empty((3, capacity), np.float32)
-        self.data = data
+        arrays = _take_spare("pool", capacity)
+        self.data = arrays[0] if arrays is not None else np.empty((3, capacity), np.float32)
         self.size = 0
 
     def release(self):
-        """Hand the buffer to the thread's next pool (this one is done)."""
-        self._spare.data = self.data
+        """Hand the buffer to the thread's next tile (this one is done)."""
+        _give_spare("pool", [self.data])
         self.data = None
 
     def append(self, values):
@@ -727,8 +747,10 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
                 e_err[lazy] = lz_err
 
     pool.release()
+    parked_arrays = parked.arrays()
+    parked.release()
     with timer("shading"):
-        pk_g, pk_node, pk_err, pk_off = parked.arrays()
+        pk_g, pk_node, pk_err, pk_off = parked_arrays
         n_groups = groups.start.size
         cut_g = np.bincount(pk_g, minlength=n_groups)
         err_g = np.bincount(pk_g, weights=pk_err, minlength=n_groups)

@@ -8,7 +8,7 @@ import io
 
 import numpy as np
 
-from lightcuts_core import bench, testscenes
+from lightcuts_core import bench, blockcuts, testscenes
 from lightcuts_core.blockcuts import _add_cut_change, _cut_sums, _ParkedBlocks, _Pool, refine_block_cuts
 from lightcuts_core.camera import generate_rays
 from lightcuts_core.raytrace import Tracer
@@ -112,7 +112,7 @@ def test_bench_prints_both_ratios_and_checks_the_cpu_one():
     assert "plain (a cut per pixel)" in buf.getvalue()
 
 
-def test_pool_buffer_passes_to_the_next_pool_of_the_thread_only_when_released():
+def test_tile_arrays_pass_to_the_next_tile_of_the_thread_only_when_released():
     first = _Pool(1000)
     first.append(np.ones((10, 3), np.float32))
     buffer = first.data
@@ -121,12 +121,19 @@ def test_pool_buffer_passes_to_the_next_pool_of_the_thread_only_when_released():
     first.release()
     assert _Pool(500).data is buffer  # big enough: reused
     assert _Pool(10).data is not buffer  # (taken by the pool above, not released)
+    parked = _ParkedBlocks(100)
+    cols = parked.cols
+    parked.release()
+    assert _ParkedBlocks(1000).cols is not cols  # too small: new arrays
+    parked = _ParkedBlocks(50)
+    assert parked.cols[0] is not cols[0]  # (the spare went to the one above, never released)
 
 
-def test_block_cuts_never_read_a_reused_pool_slot_before_writing_it():
+def test_block_cuts_never_read_a_reused_slot_or_entry_before_writing_it():
     """Two tiles in a row on one thread: the second reuses the first's pool
-    buffer, here filled with NaN in between; its result is bit for bit the
-    same as the first's, so no slot is read before it is written."""
+    and parked arrays, here filled with garbage in between (NaN, -1, alive or not);
+    its result is bit for bit the same as the first's, so no slot or entry
+    is read before it is written."""
     scene = testscenes.room_with_point_lights(300, 32, 24)
     renderer = Renderer(scene, threads=1)
     forest = renderer.light_setup(RenderSettings(threads=1, visibility_grid=False).validate()).forest
@@ -140,14 +147,18 @@ def test_block_cuts_never_read_a_reused_pool_slot_before_writing_it():
         return refine_block_cuts(points, xy, forest, scene, renderer.tracer, 0.02, 1000, renderer.offset_scale)
 
     a = tile()
-    buffer = _Pool._spare.data
-    assert buffer is not None
-    buffer.fill(np.nan)
+    pool, parked = blockcuts._spare.pool, blockcuts._spare.parked
+    assert pool is not None and parked is not None
+    pool[0].fill(np.nan)
+    for col in parked[:4]:
+        col.fill(-1)
+    parked[4][0::2], parked[4][1::2] = True, False
     b = tile()
-    assert _Pool._spare.data is buffer  # reused, and handed back
+    assert blockcuts._spare.pool[0] is pool[0] and blockcuts._spare.parked[0] is parked[0]  # reused, handed back
     assert np.isfinite(b.radiance).all()
     np.testing.assert_array_equal(a.radiance, b.radiance)
     np.testing.assert_array_equal(a.cut_size, b.cut_size)
+    np.testing.assert_array_equal(a.error_bound, b.error_bound)
 
 
 def test_tracer_takes_strided_ray_rows_as_contiguous_ones():
