@@ -471,7 +471,8 @@ def _add_cut_change(radiance, indirect, forest, pt, node, mgv_new, mgv_old=None,
     n = radiance.shape[0]
 
     def per_pair(values):
-        return values if counts is None else np.repeat(values, counts)
+        # (all counts 1, single-pixel blocks: already per pair)
+        return values if counts is None or counts.size == pt.size else np.repeat(values, counts)
 
     sel = None
     if indirect is not None:
@@ -707,10 +708,9 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
             pair = np.arange(int(counts.sum()), dtype=np.int64)
             pt = np.repeat(r_start - first, counts) + pair  # (intp: eval_mg's gathers take it as is)
             parent_mgv = pool.take(np.repeat(r_off - first, counts) + pair)  # 3 x (E,)
-            other_pt = np.repeat(other, counts)
         # The other child: one shadow ray per point of the block.
-        o_mgv = _gather_kind(forest, scene, pts, pt, other_pt, tracer, offset_scale, timer,
-                             stats_rays, n_points)
+        o_mgv = _gather_kind(forest, scene, pts, pt, other, tracer, offset_scale, timer,
+                             stats_rays, n_points, counts=counts)
         with timer("cut_selection"):
             base = pool.append(o_mgv)
             o_off = base + first

@@ -359,16 +359,22 @@ def _shadowed_pairs(scene, points, pt, kinds, rep, tracer, offset_scale, timer, 
 
 
 def _gather_kind(forest, scene, points, pt, nodes, tracer, offset_scale, timer, stats_rays, n_points,
-                 known_visible=None):
+                 known_visible=None, counts=None):
     """M*G*V (E,3) float32 of the representatives of `nodes` at points `pt`;
     one shadow ray per pair with non-zero M*G (none where known_visible),
-    counted per point into stats_rays."""
+    counted per point into stats_rays. counts (R,) or None: nodes (R,) are
+    per entry, entry r's node for its counts[r] consecutive pairs (looked
+    up once per entry, then repeated)."""
     if pt.size == 0:
         return np.zeros((0, 3), np.float32)
     with timer("cut_selection"):
         single = _refine_tables(forest).single_kind
         kinds = single if single is not None else np.take(forest.kind, nodes)
         rep = np.take(forest.rep, nodes)
+        if counts is not None and counts.size != pt.size:  # (all 1: already per pair)
+            rep = np.repeat(rep, counts)
+            if single is None:
+                kinds = np.repeat(kinds, counts)
     return _shadowed_pairs(scene, points, pt, kinds, rep, tracer, offset_scale,
                            timer, stats_rays, n_points, known_visible)
 
