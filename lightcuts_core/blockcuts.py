@@ -101,8 +101,9 @@ def _cone_of(vectors: np.ndarray, starts: np.ndarray):
 class _Groups:
     """Blocks of shading points (G grows as blocks split). Per group g:
     start/end (point range in Morton order), level (block side 2^level),
-    code (Morton prefix), the block's position box, normal cone, mirror cone,
-    max diffuse/specular albedo, and the glossy exponent range."""
+    code (Morton prefix), and in table the block's position box, normal
+    cone, mirror cone, max diffuse/specular albedo and glossy exponent range
+    (zeros for a block of one point, which is bounded as that point)."""
 
     def __init__(self, points, morton, point_cell=None):
         self.points = points
@@ -128,8 +129,22 @@ class _Groups:
         return np.arange(first, self.start.size)
 
     def _geometry(self, start, end):
+        t = np.zeros((start.size, _G_COLS), np.float32)
+        # (a block of one point is bounded as that point, bounds.error_bound
+        # in _group_errors: its row is never read and stays 0)
+        multi = np.flatnonzero(end - start > 1)
+        if multi.size:
+            t[multi] = self._rows(start[multi], end[multi])
+        self.table = np.concatenate([self.table, t])
+        if self.point_cell is not None:
+            rep, within = _expand(start, end - start)
+            cells = _block_cells(self.point_cell[start[rep] + within], rep, start.size)
+            self.geom["cells"] = np.concatenate([self.geom["cells"], cells]) if "cells" in self.geom else cells
+
+    def _rows(self, start, end):
+        """Rows (G, _G_COLS) of _Groups.table for the blocks [start, end)."""
         p = self.points
-        # The new groups' points, gathered in order (ranges may not cover all).
+        # The blocks' points, gathered in order (ranges may not cover all).
         rep, within = _expand(start, end - start)
         idx = start[rep] + within
         run = np.r_[0, np.cumsum(end - start)[:-1]]
@@ -151,10 +166,7 @@ class _Groups:
         t[:, _G_NMIN] = np.where(np.isinf(n_min), 0, n_min)
         t[:, _G_NMAX] = np.maximum.reduceat(np.where(glossy, expo, 0), run)
         t[:, _G_GLOSSY] = t[:, _G_SPECULAR].max(axis=1) > 0
-        self.table = np.concatenate([self.table, t])
-        if self.point_cell is not None:
-            cells = _block_cells(self.point_cell[idx], rep, start.size)
-            self.geom["cells"] = np.concatenate([self.geom["cells"], cells]) if "cells" in self.geom else cells
+        return t
 
 
 def _block_cells(cell, run, n_runs):
