@@ -433,8 +433,8 @@ class _Pool:
         return self.size - n
 
     def take(self, slots):
-        """M*G*V of slots (E,): a list of the 3 channels (E,)."""
-        return [np.take(self.data[c], slots) for c in range(3)]
+        """M*G*V of slots (E,): (3, E), a row per channel (one gather)."""
+        return np.take(self.data, slots, axis=1)
 
 
 class _CutSums:
@@ -473,10 +473,10 @@ def _cut_sums(forest) -> _CutSums:
 
 
 def _add_cut_change(radiance, indirect, forest, pt, node, mgv_new, mgv_old=None, counts=None):
-    """radiance (P,3) float64 += (mgv_new (E,3) - mgv_old (3 x (E,))) * I_node per point
-    pt (E,) (mgv_old None: 0), with _CutSums' intensities, in float64,
-    channel by channel on contiguous columns. node (E,) per pair, or with
-    counts (R,) per entry: entry r's node for its counts[r] consecutive
+    """radiance (P,3) float64 += (mgv_new (E,3) - mgv_old (3,E)) * I_node per
+    point pt (E,) (mgv_old None: 0), with _CutSums' intensities, in float64,
+    the 3 channels in one pass each on (3,E) rows. node (E,) per pair, or
+    with counts (R,) per entry: entry r's node for its counts[r] consecutive
     pairs (its intensities repeated, not gathered per pair). indirect (P,3)
     or None: += the part whose node is in the indirect (VPL) tree."""
     intensity64 = _cut_sums(forest).intensity64
@@ -484,20 +484,22 @@ def _add_cut_change(radiance, indirect, forest, pt, node, mgv_new, mgv_old=None,
 
     def per_pair(values):
         # (all counts 1, single-pixel blocks: already per pair)
-        return values if counts is None or counts.size == pt.size else np.repeat(values, counts)
+        return values if counts is None or counts.size == pt.size else np.repeat(values, counts, axis=-1)
 
-    sel = None
+    new = mgv_new.T  # (3,E): a view of eval_mg's column-major M*G*V
+    if mgv_old is None:
+        w = new.astype(np.float64, order="C")
+    else:
+        w = np.subtract(new, mgv_old, dtype=np.float64, order="C")
+    w *= per_pair(np.take(intensity64, node, axis=1))
+    for c in range(3):
+        radiance[:, c] += np.bincount(pt, weights=w[c], minlength=n)
     if indirect is not None:
         sel = np.flatnonzero(per_pair(np.take(forest.group, node) == 1))
-    for c in range(3):
-        if mgv_old is None:
-            w = mgv_new[:, c].astype(np.float64)
-        else:
-            w = np.subtract(mgv_new[:, c], mgv_old[c], dtype=np.float64)
-        w *= per_pair(np.take(intensity64[c], node))
-        radiance[:, c] += np.bincount(pt, weights=w, minlength=n)
-        if sel is not None and sel.size:
-            indirect[:, c] += np.bincount(np.take(pt, sel), weights=np.take(w, sel), minlength=n)
+        if sel.size:
+            pt_sel = np.take(pt, sel)
+            for c in range(3):
+                indirect[:, c] += np.bincount(pt_sel, weights=np.take(w[c], sel), minlength=n)
 
 
 def _expand(start, count):
@@ -719,7 +721,7 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
             first = np.cumsum(counts) - counts
             pair = np.arange(int(counts.sum()), dtype=np.int64)
             pt = np.repeat(r_start - first, counts) + pair  # (intp: eval_mg's gathers take it as is)
-            parent_mgv = pool.take(np.repeat(r_off - first, counts) + pair)  # 3 x (E,)
+            parent_mgv = pool.take(np.repeat(r_off - first, counts) + pair)  # (3,E)
         # The other child: one shadow ray per point of the block.
         o_mgv = _gather_kind(forest, scene, pts, pt, other, tracer, offset_scale, timer,
                              stats_rays, n_points, counts=counts)
