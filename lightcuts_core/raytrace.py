@@ -26,7 +26,8 @@ def _ray_rows(a) -> np.ndarray:
     view of wider rows (e.g. the first 3 columns of (R,4) rows) is passed as
     is, since embreex reads its arrays through their strides; anything else
     is converted to a contiguous float32 array."""
-    if isinstance(a, np.ndarray) and a.dtype == np.float32 and a.ndim == 2 and a.strides[1] == 4:
+    if (isinstance(a, np.ndarray) and a.dtype == np.float32 and a.ndim == 2 and a.shape[1] == 3
+            and a.strides[1] == 4):
         return a
     return np.ascontiguousarray(a, np.float32)
 
