@@ -747,7 +747,11 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
             d_next *= (d_next <= lazy_depth) & (r_err < np.inf) & np.take(lazy_ok, r_node)
             e_thr = np.take(threshold, e_g)
             e_lz = np.repeat(d_next, 2) * (e_err > lazy_factor * e_thr)
-            over = e_err > e_thr
+            # A block whose cut is now full (max_cut) is done: its children
+            # are never refined again, so they keep the inherited bound (an
+            # upper bound all the same, summed into the error-bound pass).
+            full = (cut_size + np.bincount(r_g, minlength=n_groups)) >= max_cut
+            over = (e_err > e_thr) & ~np.take(full, e_g)
             exact = np.flatnonzero(over & (e_lz == 0))
             lazy = np.flatnonzero(e_lz)
         if exact.size:
