@@ -739,7 +739,14 @@ def refine_cuts(points, forest: LightForest, scene, tracer, error: float = 0.02,
             if c_vis is not None:
                 settled &= ~c_vis[:, None]
                 lazy *= ~c_vis[:, None]  # (proven nodes: upper - lower bound, exactly)
-            exact = np.flatnonzero(~settled.reshape(-1) & (lazy.reshape(-1) == 0))
+            # A point whose cut is now full (max_cut) is done: its children
+            # keep the inherited bound (an upper bound all the same, summed
+            # into the error-bound pass), as they are never refined again.
+            unsettled = ~settled
+            full = np.take(cut_size, c_pt) >= max_cut
+            if full.any():
+                unsettled &= ~full[:, None]
+            exact = np.flatnonzero(unsettled.reshape(-1) & (lazy.reshape(-1) == 0))
             front = front.reshape(2 * w, _REC)
             front_i = front.view(np.int32)
             f_pt, f_node, f_err = front_i[:, _PT], front_i[:, _NODE], front[:, _ERR]

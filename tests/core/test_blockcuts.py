@@ -129,13 +129,3 @@ def test_lazy_bounds_in_block_cuts(monkeypatch, tmp_path, grid):
     assert cut_exact <= cut_lazy * 1.001 and cut_lazy <= 1.01 * cut_exact
     assert_within_cut_bound(runs["lazy"], renderer.render(RenderSettings(reference=True, threads=1)))
 
-
-@pytest.mark.parametrize("split", ["never", "default"])
-def test_full_blocks_keep_inherited_bounds_that_still_bound_the_error(mixed, split):
-    """A block whose cut reaches max_cut is done, so its last children keep
-    their inherited bounds (no exact bound): most pixels end at max_cut here,
-    and every pixel's error is still within its cut's summed bound."""
-    renderer, reference = mixed
-    result = renderer.render(_block(split, max_cut=12))
-    assert (result.cut_size >= 12).mean() > 0.5  # (the path under test is taken)
-    assert_within_cut_bound(result, reference, split)

@@ -85,6 +85,18 @@ def test_pixel_error_within_its_cut_bound(scene_and_reference, mode):
 
 
 @pytest.mark.parametrize("mode", sorted(MODES))
+def test_full_cuts_keep_inherited_bounds_that_still_bound_the_error(scene_and_reference, mode):
+    """A point (or block) whose cut reaches max_cut is done, so its last
+    children keep their inherited bounds, not exact ones: with max_cut 12
+    most pixels are full, and every pixel's error is still within its cut's
+    summed bound."""
+    name, renderer, reference, _ = scene_and_reference
+    result = renderer.render(RenderSettings(max_cut=12, **MODES[mode]))
+    assert (result.cut_size >= 12).mean() > 0.5, name  # (the path under test is taken)
+    assert_within_cut_bound(result, reference, f"{name}/{mode}")
+
+
+@pytest.mark.parametrize("mode", sorted(MODES))
 @pytest.mark.parametrize("build", [
     lambda: testscenes.tiny_scene(32, 24),
     lambda: testscenes.room_with_point_lights(300, 40, 30),
