@@ -132,7 +132,7 @@ def test_tile_arrays_pass_to_the_next_tile_of_the_thread_only_when_released():
 def test_block_cuts_never_read_a_reused_slot_or_entry_before_writing_it():
     """Two tiles in a row on one thread: the second reuses the first's pool
     and parked arrays, here filled with garbage in between (NaN, -1, alive or not);
-    its result is bit for bit the same as the first's, so no slot or entry
+    its result is the first's (the cut sizes exactly), so no slot or entry
     is read before it is written."""
     scene = testscenes.room_with_point_lights(300, 32, 24)
     renderer = Renderer(scene, threads=1)
@@ -156,9 +156,12 @@ def test_block_cuts_never_read_a_reused_slot_or_entry_before_writing_it():
     b = tile()
     assert blockcuts._spare.pool[0] is pool[0] and blockcuts._spare.parked[0] is parked[0]  # reused, handed back
     assert np.isfinite(b.radiance).all()
-    np.testing.assert_array_equal(a.radiance, b.radiance)
     np.testing.assert_array_equal(a.cut_size, b.cut_size)
-    np.testing.assert_array_equal(a.error_bound, b.error_bound)
+    # (to float32 rounding: one CI run saw 4 of 768 error bounds differ by
+    # 1.6e-9 relative between two calls on fresh arrays; stale contents
+    # would show as NaN or as whole wrong entries)
+    np.testing.assert_allclose(b.radiance, a.radiance, rtol=1e-6, atol=0)
+    np.testing.assert_allclose(b.error_bound, a.error_bound, rtol=1e-6, atol=0)
 
 
 def test_tracer_takes_strided_ray_rows_as_contiguous_ones():
