@@ -322,6 +322,16 @@ def _give_spare(name, arrays):
     setattr(_spare, name, arrays)
 
 
+def _grown(a, size, needed):
+    """a with room for `needed` elements along its last axis (doubled at
+    least), its first `size` kept."""
+    if needed <= a.shape[-1]:
+        return a
+    out = np.empty(a.shape[:-1] + (max(2 * a.shape[-1], needed),), a.dtype)
+    out[..., :size] = a[..., :size]
+    return out
+
+
 class _ParkedBlocks:
     """Block cut nodes that met the criterion when last checked: entries
     (g, node, err, off) appended to growable arrays; a removed entry is only
@@ -330,21 +340,23 @@ class _ParkedBlocks:
     64x64 tile of deep shadow). count (G,) per block of the live entries is
     kept up to date."""
 
-    _DTYPES = (np.int64, np.int32, np.float32, np.int64)
+    # columns g, node, err, off, alive
+    _DTYPES = (np.int64, np.int32, np.float32, np.int64, bool)
 
     def __init__(self, capacity=4096):
         capacity = max(capacity, 16)
-        arrays = _take_spare("parked", capacity)
-        if arrays is None:
-            arrays = [np.empty(capacity, dt) for dt in self._DTYPES] + [np.empty(capacity, bool)]
-        self.cols, self.alive = arrays[:4], arrays[4]
+        self.cols = _take_spare("parked", capacity) or [np.empty(capacity, dt) for dt in self._DTYPES]
         self.size = 0
         self.count = np.zeros(0, np.int64)
 
+    @property
+    def alive(self):
+        return self.cols[4]
+
     def release(self):
         """Hand the arrays to the thread's next tile (this one is done)."""
-        _give_spare("parked", self.cols + [self.alive])
-        self.cols = self.alive = None
+        _give_spare("parked", self.cols)
+        self.cols = None
 
     def _counts(self, g, sign):
         n = int(g.max()) + 1 if g.size else 0
@@ -364,16 +376,8 @@ class _ParkedBlocks:
         n = g.size if rows is None else rows.size
         if not n:
             return
-        if self.size + n > self.alive.size:
-            cap = max(2 * self.alive.size, self.size + n)
-            for k, dt in enumerate(self._DTYPES):
-                grown = np.empty(cap, dt)
-                grown[: self.size] = self.cols[k][: self.size]
-                self.cols[k] = grown
-            grown = np.empty(cap, bool)
-            grown[: self.size] = self.alive[: self.size]
-            self.alive = grown
         end = self.size + n
+        self.cols = [_grown(col, self.size, end) for col in self.cols]
         for col, values in zip(self.cols, (g, node, err, off)):
             if rows is None:
                 col[self.size: end] = values
@@ -386,7 +390,7 @@ class _ParkedBlocks:
     def arrays(self):
         """The live entries (g, node, err, off)."""
         live = np.flatnonzero(self.alive[: self.size])
-        return tuple(np.take(col, live) for col in self.cols)
+        return tuple(np.take(col, live) for col in self.cols[:4])
 
     def remove(self, select):
         """Remove and return the live entries for which select(g, node, err)
@@ -396,7 +400,7 @@ class _ParkedBlocks:
         out &= self.alive[: self.size]
         hit = np.flatnonzero(out)
         self.alive[hit] = False
-        taken = tuple(np.take(col, hit) for col in self.cols)
+        taken = tuple(np.take(col, hit) for col in self.cols[:4])
         self._counts(taken[0], -1)
         return taken
 
@@ -412,8 +416,7 @@ class _Pool:
 
     def __init__(self, capacity):
         capacity = max(capacity, 16)
-        arrays = _take_spare("pool", capacity)
-        self.data = arrays[0] if arrays is not None else np.empty((3, capacity), np.float32)
+        self.data = (_take_spare("pool", capacity) or [np.empty((3, capacity), np.float32)])[0]
         self.size = 0
 
     def release(self):
@@ -424,10 +427,7 @@ class _Pool:
     def append(self, values):
         """Append values (n,3); returns the first slot."""
         n = values.shape[0]
-        if self.size + n > self.data.shape[1]:
-            grown = np.empty((3, max(2 * self.data.shape[1], self.size + n)), np.float32)
-            grown[:, : self.size] = self.data[:, : self.size]
-            self.data = grown
+        self.data = _grown(self.data, self.size, self.size + n)
         self.data[:, self.size: self.size + n] = values.T
         self.size += n
         return self.size - n
@@ -443,7 +443,8 @@ class _CutSums:
     refinement instead of summed over the final cut: node n replaced by its
     children s (which keeps n's M*G*V) and o adds
         (M*G*V_o - M*G*V_n) * I_o,
-    exactly, because the intensities here (intensity64 (3,K) float64) are the leaves' float32 intensities summed up the tree in float64
+    exactly, because the intensities here (intensity64 (3,K) float64) are
+    the leaves' float32 intensities summed up the tree in float64
     (I_n = I_s + I_o; float32 sums are not exact), and float32 M*G*V times
     them in float64 rounds at 1e-16: no cancellation where a shadowed
     point's cut ends far below its first estimates. (Internal nodes differ
@@ -451,7 +452,6 @@ class _CutSums:
     rounding.) Built once per forest."""
 
     def __init__(self, forest):
-        k = forest.rep.shape[0]
         total = forest.intensity.astype(np.float64)
         # Bottom-up by depth (a loop over tree levels, not nodes).
         level = np.asarray(forest.roots, np.int64)
@@ -765,10 +765,9 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
                 e_err[lazy] = lz_err
 
     pool.release()
-    parked_arrays = parked.arrays()
+    pk_g, _, pk_err, _ = parked.arrays()
     parked.release()
     with timer("shading"):
-        pk_g, pk_node, pk_err, pk_off = parked_arrays
         n_groups = groups.start.size
         cut_g = np.bincount(pk_g, minlength=n_groups)
         err_g = np.bincount(pk_g, weights=pk_err, minlength=n_groups)

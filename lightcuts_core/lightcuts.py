@@ -27,13 +27,12 @@ import numpy as np
 
 from . import bounds as _bounds
 from .lighttree import build_light_tree
-from .shading import luminance
+from .shading import LUMINANCE, luminance
 from .shadow import shadow_offset, shadowed_mg
 from .timing import PhaseTimer
 
 KINDS = ("omni", "oriented", "directional")
 GROUPS = ("direct", "indirect")
-LUM = np.array([0.2126, 0.7152, 0.0722], np.float32)
 
 
 @dataclasses.dataclass
@@ -296,7 +295,7 @@ class _RefineTables:
     shared child, other child, their bound ratios (float32 bits; 0 at a
     leaf child, whose error is 0), the other child's representative and
     kind, and 1 where the children may take lazy bounds.
-    ilum (K, 4) float32: intensity * LUM (and 0), so that a node's luminance
+    ilum (K, 4) float32: intensity * LUMINANCE (and 0), so that a node's luminance
     contribution is a 4-wide gather and a dot product.
     single_kind: the kind index when the forest has one light kind, else None."""
 
@@ -318,7 +317,7 @@ class _RefineTables:
         children[internal, 6] = forest.kind[internal] != KINDS.index("oriented")
         self.children = children
         ilum = np.zeros((k, 4), np.float32)
-        ilum[:, :3] = forest.intensity * LUM
+        ilum[:, :3] = forest.intensity * LUMINANCE
         self.ilum = ilum
         present = np.unique(forest.kind)
         self.single_kind = int(present[0]) if present.size == 1 else None
