@@ -50,6 +50,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-cut", type=int, help="maximum cut size (default: the file's, 1000)")
     p.add_argument("--spp", type=int, help="samples per pixel")
     p.add_argument("--threads", type=int, help="render threads (0 = all cores)")
+    p.add_argument("--processes", choices=("on", "off"),
+                   help="tiles in worker processes, one per thread (default: the file's, on)")
     p.add_argument("--resolution-percentage", type=int, help="override the resolution percentage")
     p.add_argument("--phases", action="store_true", help="also print the time of every phase")
     p.add_argument("--block-cuts", choices=("on", "off"),
@@ -148,6 +150,8 @@ def render_frames(args) -> int:
         props.spp = args.spp
     if args.threads is not None:
         props.threads = args.threads
+    if args.processes is not None:
+        props.use_processes = args.processes == "on"
     if args.block_cuts is not None:
         props.use_block_cuts = args.block_cuts == "on"
     if args.lower_bounds is not None:

@@ -27,6 +27,7 @@ def make_settings(props):
     return RenderSettings(
         error=float(props.error), max_cut=int(props.max_cut), spp=int(props.spp),
         tile_size=int(props.tile_size), threads=int(props.threads) or None,
+        processes=bool(props.use_processes),
         seed=int(props.seed), block_cuts=bool(props.use_block_cuts),
         block_size=int(props.block_size), block_split_cut=int(props.block_split_cut),
         block_coherence=float(props.block_coherence),
@@ -126,6 +127,8 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
             traceback.print_exc()
             return self._fail(f"Render failed: {type(exc).__name__}: {exc}")
         elapsed = time.perf_counter() - t_start
+        for message in getattr(result, "warnings", ()):
+            self._report('WARNING', message)
 
         self._write(result, layer_name, pass_names, width, height, None)
         stats = dict(getattr(result, "stats", {}) or {})

@@ -46,6 +46,12 @@ class LightcutsRenderSettings(bpy.types.PropertyGroup):
         name="Threads",
         description="Render threads (0 = all cores)",
         default=0, min=0, soft_max=64)
+    use_processes: BoolProperty(
+        name="Worker Processes",
+        description="Refine the tiles in one worker process per thread (each its own Python, so "
+                    "the cores do not wait for each other); each worker holds a copy of the scene "
+                    "and its own BVH. Off: threads of Blender's process",
+        default=True)
     # The seed's extensions (De Bodt & Dutre 2008, sec. 3).
     use_block_cuts: BoolProperty(
         name="Coherent Block Cuts",

@@ -43,6 +43,7 @@ class LIGHTCUTS_RENDER_PT_settings(LightcutsPanel, bpy.types.Panel):
         col = layout.column(align=True)
         col.prop(settings, "tile_size")
         col.prop(settings, "threads")
+        col.prop(settings, "use_processes")
         col = layout.column(heading="Extensions", align=True)
         col.prop(settings, "use_block_cuts")
         sub = col.column(align=True)

@@ -3,7 +3,7 @@
     python -m lightcuts_core.bench [--sizes 1000 4000 16000 64000]
                                    [--width 640 --height 480]
                                    [--ref-pixels 4096] [--error 0.02] [--repeat 1]
-                                   [--threads T] [--no-block-cuts]
+                                   [--threads T] [--no-block-cuts] [--no-processes]
 
 For each light count N it renders the deterministic room of
 ``testscenes.room_with_point_lights`` with Lightcuts (whole image), then the
@@ -23,12 +23,16 @@ time Embree spends on its rays. Two measures of the last:
 - work / Embree: the tile workers' phase times (cut selection + shading +
   shadow rays) against the shadow-ray phase, each summed over threads. With
   more than one thread, a phase also holds the waits for Python's lock.
-- CPU / Embree CPU: the process's CPU time over the whole render (camera
-  rays, tiles, everything, all threads: time.process_time) against the
-  threads' CPU time inside Embree's calls (camera and shadow rays,
+- CPU / Embree CPU: the CPU time over the whole render (camera rays,
+  tiles, everything, all threads: time.process_time of this process, plus
+  every second the worker processes report, their start-up and BVH builds
+  included: Renderer.worker_cpu_seconds) against the CPU time inside
+  Embree's calls (camera and shadow rays, in this process and the workers:
   Tracer.cpu_seconds). Waits count on neither side, and the whole render
   counts, so this is the stricter one; it is the one checked.
-The per-phase times say where the rest goes.
+The per-phase times say where the rest goes. Tiles render in worker
+processes (RenderSettings.processes, workers.py) unless --no-processes asks
+for threads, or --threads 1 for this process alone.
 """
 
 from __future__ import annotations
@@ -53,13 +57,16 @@ def pixel_subset(width: int, height: int, count: int, seed: int = 1) -> np.ndarr
 
 
 def run(sizes, width, height, ref_pixels, error, max_cut, threads, block_cuts=None, out=sys.stdout,
-        repeat=1):
+        repeat=1, processes=None):
     if block_cuts is None:
         block_cuts = RenderSettings().block_cuts
+    if processes is None:
+        processes = RenderSettings().processes
     b = RenderSettings().block_size
     mode = f"coherent block cuts ({b}x{b})" if block_cuts else "plain (a cut per pixel)"
     print(f"# Lightcuts benchmark: room_with_point_lights at {width}x{height}, error {error}, "
-          f"max_cut {max_cut}, threads {threads or 'all'}, {mode}", file=out)
+          f"max_cut {max_cut}, threads {threads or 'all'} ({'processes' if processes else 'threads'}), "
+          f"{mode}", file=out)
     print("# times in seconds; phase times summed over worker threads; 'ref' is the exact "
           "reference", file=out)
     rows = []
@@ -74,16 +81,19 @@ def run(sizes, width, height, ref_pixels, error, max_cut, threads, block_cuts=No
         t_lcs, t_refs, works, embrees, cpus, embree_cpus = [], [], [], [], [], []
         for _ in range(max(repeat, 1)):
             t0, c0, e0 = time.perf_counter(), time.process_time(), renderer.tracer.cpu_seconds
+            w0 = renderer.worker_cpu_seconds
             lc = renderer.render(RenderSettings(error=error, max_cut=max_cut, threads=threads,
-                                                block_cuts=block_cuts, visibility_grid=False))
+                                                block_cuts=block_cuts, visibility_grid=False,
+                                                processes=processes))
             t_lcs.append(time.perf_counter() - t0)
-            cpus.append(time.process_time() - c0)
+            cpus.append(time.process_time() - c0 + renderer.worker_cpu_seconds - w0)
             embree_cpus.append(renderer.tracer.cpu_seconds - e0)
             s = lc.stats
             works.append(s["time_cut_selection"] + s["time_shading"] + s["time_shadow_rays"])
             embrees.append(s["time_shadow_rays"])
             t0 = time.perf_counter()
-            ref = renderer.render(RenderSettings(reference=True, threads=threads), pixels=subset)
+            ref = renderer.render(RenderSettings(reference=True, threads=threads, processes=processes),
+                                  pixels=subset)
             t_refs.append(time.perf_counter() - t0)
         t_lc, t_ref_run = float(np.median(t_lcs)), float(np.median(t_refs))
         if subset is None:
@@ -117,7 +127,7 @@ def run(sizes, width, height, ref_pixels, error, max_cut, threads, block_cuts=No
               f"shading {s['time_shading']:.1f} s, shadow rays (embree) {s['time_shadow_rays']:.1f} s | "
               f"lightcuts work / embree time = {work / max(row['embree'], 1e-9):.2f}x",
               file=out, flush=True)
-        print(f"         CPU: lightcuts {row['cpu']:.1f} s (whole render, all threads), in Embree "
+        print(f"         CPU: lightcuts {row['cpu']:.1f} s (whole render, {s['workers']}), in Embree "
               f"{row['embree_cpu']:.1f} s (camera + shadow rays): CPU / Embree CPU = {row['cpu_ratio']:.2f}x",
               file=out, flush=True)
         if len(t_lcs) > 1:
@@ -162,9 +172,12 @@ def main(argv=None) -> int:
     parser.add_argument("--block-cuts", action=argparse.BooleanOptionalAction, default=None,
                         help="coherent block cuts (seed sec. 3.2; the default, as in RenderSettings); "
                              "--no-block-cuts: a cut per pixel")
+    parser.add_argument("--processes", action=argparse.BooleanOptionalAction, default=None,
+                        help="tiles in worker processes (the default, as in RenderSettings); "
+                             "--no-processes: in threads of this process")
     args = parser.parse_args(argv)
     run(args.sizes, args.width, args.height, args.ref_pixels, args.error, args.max_cut, args.threads,
-        block_cuts=args.block_cuts, repeat=args.repeat)
+        block_cuts=args.block_cuts, repeat=args.repeat, processes=args.processes)
     return 0
 
 

@@ -78,6 +78,13 @@ class Tracer:
             self.cpu_seconds += dt
         return res
 
+    def count_remote(self, rays: int, cpu_seconds: float) -> None:
+        """Count the rays and Embree CPU seconds of a worker process's tracer
+        that traced for this one (render.Renderer with worker processes)."""
+        with self._cpu_lock:
+            self.rays_traced += int(rays)
+            self.cpu_seconds += float(cpu_seconds)
+
     def close(self):
         if self._pool is not None:
             self._pool.shutdown(wait=False)

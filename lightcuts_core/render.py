@@ -13,14 +13,13 @@ import numpy as np
 
 from .camera import filter_weights, generate_rays, sample_offsets
 from .cancel import Cancelled
-from .blockcuts import refine_block_cuts
-from .lightcuts import LightForest, refine_cuts
+from .lightcuts import LightForest
 from .raytrace import Tracer, default_threads
-from .reference import reference_shade
 from .scene import Scene, face_normals
 from .shading import ShadingPoints, luminance
 from .shadow import shadow_offset
 from .timing import PhaseTimer, merge_timings
+from . import workers as _workers
 
 PHASES = ("bvh_build", "tree_build", "vpl_generation", "preprocess", "camera_rays", "cut_selection",
           "shaft_culling", "shadow_rays", "shading")
@@ -47,6 +46,10 @@ class RenderSettings:
     filter_width: float = 1.0
     tile_size: int = 64
     threads: int | None = None
+    # Tiles refined in `threads` worker processes (workers.py: numpy work in
+    # threads is serialised by Python's lock); False: in threads. One
+    # thread, and lower bounds, always render in this process.
+    processes: bool = True
     seed: int = 0
     reference: bool = False
     # Coherent block cuts (De Bodt & Dutre 2008, sec. 3.2): one cut per
@@ -132,6 +135,8 @@ class RenderResult:
     block_size: np.ndarray | None = None
     # (H,W,3) the VPLs' part of radiance (settings.indirect), else None
     indirect: np.ndarray | None = None
+    # What the user should know (e.g. worker processes failed: threads used)
+    warnings: list = dataclasses.field(default_factory=list)
 
     @property
     def direct(self) -> np.ndarray:
@@ -221,6 +226,11 @@ class Renderer:
         self.offset_scale = shadow_offset(scene)
         self.seed = seed
         self._setups = {None: LightSetup(self.scene, self.forest)}
+        # CPU seconds of worker processes spent on this renderer's tiles
+        # (their start-up and BVH builds included); their Embree CPU and
+        # rays are counted in self.tracer.
+        self.worker_cpu_seconds = 0.0
+        self._worker_key = _workers.new_setup_key()
 
     @property
     def visibility(self):
@@ -293,6 +303,41 @@ class Renderer:
 
     def close(self):
         self.tracer.close()
+
+    def _run_in_threads(self, tiles, shade, tile_done, should_stop):
+        """Refine `tiles` (indices) in self.threads threads, in order, until
+        should_stop(); shade(i) -> (i, CutResult), tile_done(i, result)."""
+        with ThreadPoolExecutor(self.threads) as pool:
+            pending = set()
+            todo = iter(tiles)
+            stopped = False
+            while True:
+                while not stopped and len(pending) < 2 * self.threads:
+                    i = next(todo, None)
+                    if i is None:
+                        break
+                    pending.add(pool.submit(shade, i))
+                if not pending:
+                    break
+                finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for f in finished:
+                    tile_done(*f.result())
+                stopped = stopped or should_stop()  # (submit nothing more; running tiles finish)
+
+    def _run_in_workers(self, setup, visibility, tile_task, n_tiles, tile_done, should_stop):
+        """Refine the tiles in the shared pool of self.threads worker
+        processes (workers.py); returns the tiles not done after a stop.
+        Their CPU, Embree CPU and rays are added to this renderer's."""
+        pool = _workers.shared_pool(self.threads)
+
+        def on_done(i, res, cpu, embree_cpu, rays):
+            self.worker_cpu_seconds += cpu
+            self.tracer.count_remote(rays, embree_cpu)
+            tile_done(i, res)
+
+        key = (self._worker_key, id(setup), id(visibility))
+        return pool.run(key, (setup.scene, setup.forest, visibility, self.offset_scale), tile_task, n_tiles,
+                        on_done, should_stop)
 
     def _cancelled_result(self, t_start: float) -> RenderResult:
         """The result of a render cancelled before its first tile: every
@@ -392,20 +437,14 @@ class Renderer:
         hit_start = np.searchsorted(hit, sample_start)
         hit_end = np.searchsorted(hit, sample_end)
 
-        def shade(i):
+        def tile_task(i):
             idx = np.arange(hit_start[i], hit_end[i])
-            sub = points.take(idx)
-            if settings.reference:
-                return i, reference_shade(sub, scene, self.tracer, self.offset_scale)
-            if settings.block_cuts:
-                return i, refine_block_cuts(sub, sample_xy[idx], forest, scene, self.tracer,
-                                            settings.error, settings.max_cut, self.offset_scale,
-                                            block_size=settings.block_size,
-                                            split_cut=settings.block_split_cut, visibility=visibility,
-                                            coherence=settings.block_coherence)
-            return i, refine_cuts(sub, forest, scene, self.tracer, settings.error,
-                                  settings.max_cut, self.offset_scale, visibility=visibility,
-                                  full_visibility=full_visibility)
+            return points.take(idx), sample_xy[idx], settings
+
+        def shade(i):
+            sub, xy, _ = tile_task(i)
+            return i, _workers.shade_tile(sub, xy, forest, scene, self.tracer, self.offset_scale, settings,
+                                          visibility, full_visibility)
 
         def finish(i, res):
             a, b = hit_start[i], hit_end[i]
@@ -447,28 +486,35 @@ class Renderer:
         # Known before the first tile (the add-on's status line shows them).
         result.stats = {"vpls": int(scene.n_vpl), "vpl_clamp": float(scene.vpl_clamp),
                         "vpl_clamped_energy": float(setup.clamped_energy or 0.0)}
-        cancelled = False
         n_tiles = len(tiles)
         done = 0
-        with ThreadPoolExecutor(self.threads) as pool:
-            pending = set()
-            next_tile = 0
-            while next_tile < n_tiles or pending:
-                while next_tile < n_tiles and len(pending) < 2 * self.threads and not cancelled:
-                    pending.add(pool.submit(shade, next_tile))
-                    next_tile += 1
-                if not pending:
-                    break
-                finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for f in finished:
-                    i, res = f.result()
-                    tile = finish(i, res)
-                    done += 1
-                    if progress is not None:
-                        progress(done / n_tiles, tile)
-                if not cancelled and cancel is not None and cancel():
-                    cancelled = True
-                    next_tile = n_tiles  # submit nothing more; running tiles finish
+        state = {"cancelled": False}
+
+        def should_stop():
+            if not state["cancelled"] and cancel is not None and cancel():
+                state["cancelled"] = True
+            return state["cancelled"]
+
+        def tile_done(i, res):
+            nonlocal done
+            tile = finish(i, res)
+            done += 1
+            if progress is not None:
+                progress(done / n_tiles, tile)
+
+        remaining = list(range(n_tiles))
+        in_workers = settings.processes and self.threads > 1 and full_visibility is None and n_tiles > 1
+        if in_workers:
+            try:
+                remaining = self._run_in_workers(setup, visibility, tile_task, n_tiles, tile_done,
+                                                 should_stop)
+            except _workers.WorkerError as exc:
+                remaining = getattr(exc, "unfinished", remaining)
+                in_workers = False
+                result.warnings.append(f"Worker processes failed, the render went on in threads: {exc}")
+        if remaining and not state["cancelled"]:
+            self._run_in_threads(remaining, shade, tile_done, should_stop)
+        cancelled = state["cancelled"]
 
         hit_mask = s_alpha > 0
         n_pixels = xs.size
@@ -492,6 +538,7 @@ class Renderer:
             "visibility_from_cache": bool(visibility is not None and visibility.from_cache),
             "block_size_mean": float(s_block[hit_mask].mean()) if hit_mask.any() else 0.0,
             "tiles_done": done, "tiles": n_tiles,
+            "workers": f"{self.threads} processes" if in_workers else f"{self.threads} threads",
             "indirect": scene.n_vpl > 0, "vpls": int(scene.n_vpl),
             "lights_direct": int(scene.n_lights - scene.n_vpl),
             "vpl_clamp": float(scene.vpl_clamp), "vpl_clamped_energy": float(setup.clamped_energy or 0.0),

@@ -43,6 +43,11 @@ def test_render_settings_mapping(empty_scene):
     assert (st.error, st.max_cut, st.spp, st.seed, st.threads) == (pytest.approx(0.05), 50, 2, 7, 1)
     props.threads = 0
     assert make_settings(props).threads is None
+    # tiles in worker processes by default (README, Performance)
+    assert props.use_processes and make_settings(props).processes
+    props.use_processes = False
+    assert not make_settings(props).processes
+    props.use_processes = True
     # block cuts on by default, with the core's block settings (README, Extensions)
     st = make_settings(props)
     assert props.use_block_cuts and st.block_cuts
@@ -176,3 +181,35 @@ def test_border_render_writes_the_region(empty_scene, tmp_path, crop):
         assert (spec.width, spec.height) == (48, 36)
         np.testing.assert_allclose(pixels[0:18, 12:36, :3], want, rtol=1e-5, atol=1e-6)
         assert np.all(pixels[18:, :, :3] == 0)
+
+
+def test_worker_processes_render_in_blender_and_a_failure_is_reported(empty_scene, monkeypatch):
+    """With two threads the tiles render in worker processes (started from
+    the Python that runs Blender); when they cannot start, the render still
+    finishes in threads and Blender's report says why."""
+    pytest.importorskip("lightcuts_core.render")
+    import sys
+    from blender_scenes import render_lightcuts
+    from lightcuts_core import workers
+    basic_scene(empty_scene)
+    props = empty_scene.lightcuts
+    props.threads, props.tile_size, props.use_visibility_grid = 2, 16, False
+    record = render_lightcuts(empty_scene)
+    assert record["error"] is None
+    assert record["stats"]["workers"] == "2 processes"
+    assert not [m for level, m in record["reports"] if level == 'WARNING']
+    in_workers = record["result"].radiance.copy()
+
+    workers.close_shared_pool()
+    monkeypatch.setattr(sys, "executable", "")
+    record = render_lightcuts(empty_scene)
+    assert record["error"] is None and record["stats"]["workers"] == "2 threads"
+    warnings = [m for level, m in record["reports"] if level == 'WARNING']
+    assert len(warnings) == 1 and "Worker processes failed" in warnings[0]
+    np.testing.assert_array_equal(record["result"].radiance, in_workers)
+    monkeypatch.undo()
+
+    props.use_processes = False
+    record = render_lightcuts(empty_scene)
+    assert record["stats"]["workers"] == "2 threads" and not record["result"].warnings
+    np.testing.assert_array_equal(record["result"].radiance, in_workers)

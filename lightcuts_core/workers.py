@@ -1,0 +1,331 @@
+"""Tiles refined in worker processes: each worker has its own Python, so no
+lock is shared between them.
+
+Why processes: a tile's cut selection and shading are many numpy calls on
+arrays of 10^3-10^5 elements, and numpy lets go of Python's lock (GIL) in
+each one. Two threads then hand the lock to each other at almost every call,
+which on these machines costs more than the call: a numpy loop of 4,096
+floats took 3.6x the CPU in two threads as in one, one of 65,536 floats
+1.2x, each of two threads ran no faster than one alone, and two processes
+took exactly one's CPU each (README "Performance"). Only Embree's calls, which
+hold no lock, ran in parallel in threads.
+
+A pool of `size` workers lives as long as the Python that started it (the
+add-on's Blender session, a benchmark run) and is reused by every render:
+each worker is `python -m lightcuts_core.workers`, started with the parent's
+interpreter (sys.executable) and import path. A render sends every worker
+its light setup once (scene, light forest, visibility grid; the worker
+builds its own BVH), then tiles: a tile's shading points in, its CutResult
+out, as pickles over the worker's stdin and stdout. A reader thread per
+worker waits on its stdout, so the render loop waits on one queue for the
+next finished tile and checks cancel in between.
+
+Each reply also carries the worker's CPU seconds so far (time.process_time:
+its start-up, imports and BVH builds included), its CPU seconds inside Embree
+and its rays, so a render's statistics count the work done in the workers.
+
+A worker that cannot start, or dies, raises WorkerError; the render then
+finishes its remaining tiles in threads and says so in its warnings.
+"""
+
+from __future__ import annotations
+
+import atexit
+import os
+import pickle
+import queue
+import subprocess
+import sys
+import threading
+import time
+import traceback
+import uuid
+
+START_TIMEOUT = 120.0   # seconds for a new worker to import numpy, embreex and the core
+POLL_SECONDS = 0.1      # the render loop checks cancel at least this often
+TILES_PER_WORKER = 2    # in flight per worker: one running, one waiting in its pipe
+
+
+class WorkerError(RuntimeError):
+    """A worker process could not start, died, or could not take a task."""
+
+
+def shade_tile(points, xy, forest, scene, tracer, offset_scale, settings, visibility=None,
+               full_visibility=None):
+    """The CutResult of one tile's shading points (ShadingPoints) with pixel
+    coordinates xy (P,2): exactly (settings.reference), with coherent block
+    cuts (settings.block_cuts) or with a cut per point. The same function
+    runs in the render's threads and in the worker processes."""
+    from .blockcuts import refine_block_cuts
+    from .lightcuts import refine_cuts
+    from .reference import reference_shade
+    if settings.reference:
+        return reference_shade(points, scene, tracer, offset_scale)
+    if settings.block_cuts:
+        return refine_block_cuts(points, xy, forest, scene, tracer, settings.error, settings.max_cut,
+                                 offset_scale, block_size=settings.block_size,
+                                 split_cut=settings.block_split_cut, visibility=visibility,
+                                 coherence=settings.block_coherence)
+    return refine_cuts(points, forest, scene, tracer, settings.error, settings.max_cut, offset_scale,
+                       visibility=visibility, full_visibility=full_visibility)
+
+
+def worker_command() -> list:
+    """The command line of a worker, or WorkerError when this Python cannot
+    start one (sys.executable is not a Python interpreter, e.g. an embedding
+    application that does not set it)."""
+    exe = sys.executable or ""
+    if not exe or not os.path.basename(exe).lower().startswith("python"):
+        raise WorkerError(f"no Python interpreter to start worker processes with (sys.executable = {exe!r})")
+    return [exe, "-m", "lightcuts_core.workers"]
+
+
+def _worker_env() -> dict:
+    env = dict(os.environ)
+    # The parent's import path (the add-on's wheels, the core's directory).
+    env["PYTHONPATH"] = os.pathsep.join(p for p in sys.path if p)
+    # One thread per worker: BLAS's own threads spin on the render's cores.
+    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        env[var] = "1"
+    return env
+
+
+class _Worker:
+    """One worker process, its pipes and the thread that reads its replies
+    into the pool's event queue as (worker index, message)."""
+
+    def __init__(self, index: int, events: "queue.Queue"):
+        self.index = index
+        self.setup_key = None
+        self.in_flight: set = set()
+        self.cpu_seen = 0.0      # its cumulative CPU and Embree CPU at its last reply
+        self.embree_seen = 0.0
+        self.rays_seen = 0
+        try:
+            self.proc = subprocess.Popen(worker_command(), stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                         env=_worker_env())
+        except OSError as exc:
+            raise WorkerError(f"could not start a worker process: {exc}") from exc
+        self._reader = threading.Thread(target=self._read, args=(events,), daemon=True,
+                                        name=f"lightcuts-worker-{index}")
+        self._reader.start()
+
+    def _read(self, events):
+        out = self.proc.stdout
+        try:
+            while True:
+                events.put((self.index, pickle.load(out)))
+        except Exception:  # EOF: the worker exited or died
+            events.put((self.index, ("died", None)))
+
+    def send(self, message) -> None:
+        try:
+            pickle.dump(message, self.proc.stdin, protocol=pickle.HIGHEST_PROTOCOL)
+            self.proc.stdin.flush()
+        except (OSError, ValueError) as exc:
+            raise WorkerError(f"worker process {self.index} does not take tasks "
+                              f"(exit code {self.proc.poll()})") from exc
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def close(self, timeout: float = 2.0) -> None:
+        try:
+            self.send(("exit",))
+            self.proc.stdin.close()
+        except (WorkerError, OSError, ValueError):
+            pass
+        try:
+            self.proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+
+
+class WorkerPool:
+    """`size` worker processes, started and checked ready (WorkerError if
+    not within START_TIMEOUT)."""
+
+    def __init__(self, size: int):
+        self.size = int(size)
+        self.events: queue.Queue = queue.Queue()
+        self.workers: list = []
+        try:
+            self.workers = [_Worker(i, self.events) for i in range(self.size)]
+            ready = set()
+            deadline = time.monotonic() + START_TIMEOUT
+            while len(ready) < self.size:
+                index, message = self._next(deadline - time.monotonic())
+                if message[0] != "ready":
+                    raise WorkerError(f"worker process {index} failed to start "
+                                      f"(exit code {self.workers[index].proc.poll()}; its error is on stderr)")
+                ready.add(index)
+        except BaseException:
+            self.close()
+            raise
+
+    def _next(self, timeout: float):
+        try:
+            return self.events.get(timeout=max(timeout, 0.0))
+        except queue.Empty:
+            raise WorkerError(f"worker processes did not answer within {START_TIMEOUT:.0f} s") from None
+
+    def alive(self) -> bool:
+        return all(w.alive() for w in self.workers)
+
+    def close(self) -> None:
+        for w in self.workers:
+            w.close()
+        self.workers = []
+
+    def run(self, setup_key, setup, tasks, n_tiles: int, on_done, should_stop) -> list:
+        """Refine tiles 0..n_tiles-1 in the workers, in order of submission.
+
+        setup_key: identifies `setup` (scene, forest, visibility,
+        offset_scale), sent to a worker only when it holds another. tasks(i):
+        the task of tile i (points, xy, settings). on_done(i, result,
+        cpu_seconds, embree_cpu_seconds, rays): called in this thread as
+        tiles finish, with the worker's CPU, Embree CPU and rays since its
+        last reply. should_stop(): True stops submitting (Esc); running
+        tiles finish. Returns the tiles not done (those never submitted
+        after a stop). Raises WorkerError if a worker fails; the tiles not
+        done are then in its `.unfinished`."""
+        next_tile = 0
+        done = set()
+        stopped = False
+        try:
+            for w in self.workers:
+                if w.setup_key != setup_key:
+                    w.send(("setup", setup))
+                    w.setup_key = setup_key
+            while True:
+                if not stopped:
+                    for w in self.workers:
+                        while next_tile < n_tiles and len(w.in_flight) < TILES_PER_WORKER:
+                            w.send(("tile", next_tile, tasks(next_tile)))
+                            w.in_flight.add(next_tile)
+                            next_tile += 1
+                if not any(w.in_flight for w in self.workers):
+                    break
+                try:
+                    index, message = self.events.get(timeout=POLL_SECONDS)
+                except queue.Empty:
+                    stopped = stopped or should_stop()
+                    continue
+                w = self.workers[index]
+                if message[0] == "done":
+                    _, i, result, cpu, embree, rays = message
+                    w.in_flight.discard(i)
+                    done.add(i)
+                    on_done(i, result, cpu - w.cpu_seen, embree - w.embree_seen, rays - w.rays_seen)
+                    w.cpu_seen, w.embree_seen, w.rays_seen = cpu, embree, rays
+                    stopped = stopped or should_stop()
+                elif message[0] == "error":
+                    _, i, text = message
+                    w.in_flight.discard(i)
+                    raise WorkerError(f"tile {i} failed in worker process {index}:\n{text}")
+                else:  # "died"
+                    raise WorkerError(f"worker process {index} exited (code {w.proc.wait()}) "
+                                      f"while refining tiles {sorted(w.in_flight)}")
+        except WorkerError as exc:
+            exc.unfinished = [i for i in range(n_tiles) if i not in done]
+            _discard(self)
+            raise
+        return [i for i in range(next_tile, n_tiles)]
+
+
+_POOL: WorkerPool | None = None
+_POOL_LOCK = threading.Lock()
+
+
+def shared_pool(size: int) -> WorkerPool:
+    """The process's pool of `size` workers, started at the first call and
+    reused by later renders (restarted when the size changes or a worker
+    died). Raises WorkerError when workers cannot be started."""
+    global _POOL
+    with _POOL_LOCK:
+        if _POOL is not None and (_POOL.size != size or not _POOL.alive()):
+            _POOL.close()
+            _POOL = None
+        if _POOL is None:
+            _POOL = WorkerPool(size)
+        return _POOL
+
+
+def _discard(pool: WorkerPool) -> None:
+    """Close a pool that failed (the next render starts a new one)."""
+    global _POOL
+    pool.close()
+    with _POOL_LOCK:
+        if _POOL is pool:
+            _POOL = None
+
+
+def close_shared_pool() -> None:
+    global _POOL
+    with _POOL_LOCK:
+        if _POOL is not None:
+            _POOL.close()
+            _POOL = None
+
+
+atexit.register(close_shared_pool)
+
+
+def new_setup_key() -> str:
+    return uuid.uuid4().hex
+
+
+# -- the worker's side ------------------------------------------------------
+
+def _serve(inp, out) -> None:
+    """Answer the parent's messages until it says exit or closes the pipe:
+    ("setup", (scene, forest, visibility, offset_scale)), ("tile", i, (points,
+    xy, settings)) -> ("done", i, CutResult, cpu s, Embree cpu s, rays) or
+    ("error", i, traceback text)."""
+    from .raytrace import Tracer
+
+    def reply(message):
+        pickle.dump(message, out, protocol=pickle.HIGHEST_PROTOCOL)
+        out.flush()
+
+    reply(("ready", os.getpid()))
+    state = None
+    earlier = [0.0, 0]  # Embree CPU and rays of the tracers of earlier set-ups
+    while True:
+        try:
+            message = pickle.load(inp)
+        except EOFError:
+            return
+        if message[0] == "exit":
+            return
+        if message[0] == "setup":
+            if state is not None:
+                earlier[0] += state[0].cpu_seconds
+                earlier[1] += state[0].rays_traced
+                state[0].close()
+            scene, forest, visibility, offset_scale = message[1]
+            state = (Tracer(scene.tri_vertices, threads=1), scene, forest, visibility, offset_scale)
+            continue
+        _, i, (points, xy, settings) = message
+        tracer, scene, forest, visibility, offset_scale = state
+        try:
+            result = shade_tile(points, xy, forest, scene, tracer, offset_scale, settings, visibility)
+        except Exception:
+            reply(("error", i, traceback.format_exc()))
+            continue
+        reply(("done", i, result, time.process_time(), earlier[0] + tracer.cpu_seconds,
+               earlier[1] + tracer.rays_traced))
+
+
+def main() -> None:
+    # The replies go to the original stdout; anything printed (by Python or
+    # by C code) goes to stderr, never into the pipe.
+    out = os.fdopen(os.dup(1), "wb")
+    os.dup2(2, 1)
+    sys.stdout = sys.stderr
+    _serve(sys.stdin.buffer, out)
+
+
+if __name__ == "__main__":
+    main()

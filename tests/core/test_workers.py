@@ -1,0 +1,165 @@
+"""Tiles in worker processes (workers.py): the same image as in threads and
+as in one thread, counted work, Esc, and a render that still finishes when
+the workers cannot start or die."""
+
+import io
+import os
+import pickle
+import signal
+import sys
+
+import numpy as np
+import pytest
+
+from lightcuts_core import testscenes, workers
+from lightcuts_core.render import Renderer, RenderSettings
+
+MODES = {
+    "block_cuts": dict(),
+    "per_pixel": dict(block_cuts=False),
+    "reference": dict(reference=True),
+    "visibility_grid": dict(visibility_grid=True),
+    "indirect": dict(indirect=True, vpl_count=512),
+}
+FIELDS = ("radiance", "alpha", "cut_size", "shadow_rays", "error_bound", "block_size")
+
+
+def _settings(mode, **extra):
+    base = dict(tile_size=16, visibility_grid=False)
+    base.update(MODES[mode])
+    base.update(extra)
+    return RenderSettings(**base)
+
+
+def _assert_same(a, b):
+    for field in FIELDS:
+        np.testing.assert_array_equal(getattr(a, field), getattr(b, field), err_msg=field)
+    if a.indirect is not None or b.indirect is not None:
+        np.testing.assert_array_equal(a.indirect, b.indirect)
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return testscenes.room_with_point_lights(400, 48, 36)
+
+
+@pytest.mark.parametrize("mode", sorted(MODES))
+def test_processes_give_the_image_of_threads_and_of_one_thread(scene, mode, tmp_path):
+    cache = dict(visibility_cache_dir=str(tmp_path))
+    procs = Renderer(scene, threads=2).render(_settings(mode, threads=2, processes=True, **cache))
+    threads = Renderer(scene, threads=2).render(_settings(mode, threads=2, processes=False, **cache))
+    one = Renderer(scene, threads=1).render(_settings(mode, threads=1, **cache))
+    assert procs.stats["workers"] == "2 processes" and not procs.warnings
+    assert threads.stats["workers"] == "2 threads" and one.stats["workers"] == "1 threads"
+    assert procs.stats["tiles_done"] == procs.stats["tiles"] == 9
+    _assert_same(procs, threads)
+    _assert_same(procs, one)
+
+
+def test_work_in_the_workers_is_counted(scene):
+    """The renderer counts the workers' rays and CPU: every shadow ray of
+    the image plus the camera rays, and Embree CPU within the workers' CPU."""
+    renderer = Renderer(scene, threads=2)
+    rays0, embree0 = renderer.tracer.rays_traced, renderer.tracer.cpu_seconds
+    result = renderer.render(_settings("block_cuts", threads=2))
+    assert result.stats["workers"] == "2 processes"
+    camera_rays = scene.width * scene.height
+    assert renderer.tracer.rays_traced - rays0 == result.stats["shadow_rays"] + camera_rays
+    embree = renderer.tracer.cpu_seconds - embree0
+    assert 0 < embree < renderer.worker_cpu_seconds
+
+
+def test_cancel_stops_the_workers_and_keeps_the_finished_tiles(scene):
+    renderer = Renderer(scene, threads=2)
+    partial = renderer.render(_settings("block_cuts", threads=2, tile_size=8), cancel=lambda: True)
+    assert partial.cancelled and partial.stats["workers"] == "2 processes"
+    # stopped at the first finished tile: at most the tiles in flight
+    assert 1 <= partial.stats["tiles_done"] <= 2 * workers.TILES_PER_WORKER < partial.stats["tiles"]
+    full = renderer.render(_settings("block_cuts", threads=2, tile_size=8))
+    assert not full.cancelled and full.stats["tiles_done"] == full.stats["tiles"]
+    done = partial.alpha > 0
+    assert done.any() and not done.all()
+    np.testing.assert_array_equal(partial.radiance[done], full.radiance[done])
+
+
+def test_a_worker_that_dies_leaves_the_render_to_threads(scene):
+    renderer = Renderer(scene, threads=2)
+    expected = Renderer(scene, threads=1).render(_settings("block_cuts", threads=1, tile_size=8))
+    killed = []
+
+    def progress(fraction, tile):
+        if not killed:  # after the first tile: kill a worker while it has tiles
+            pool = workers.shared_pool(2)
+            os.kill(pool.workers[0].proc.pid, signal.SIGKILL)
+            killed.append(1)
+
+    result = renderer.render(_settings("block_cuts", threads=2, tile_size=8), progress=progress)
+    assert killed and not result.cancelled
+    assert result.stats["tiles_done"] == result.stats["tiles"]
+    assert result.stats["workers"] == "2 threads"
+    assert len(result.warnings) == 1 and "went on in threads" in result.warnings[0]
+    assert "exited" in result.warnings[0]
+    _assert_same(result, expected)
+    # the next render starts new workers
+    again = renderer.render(_settings("block_cuts", threads=2, tile_size=8))
+    assert again.stats["workers"] == "2 processes" and not again.warnings
+    _assert_same(again, expected)
+
+
+def test_without_a_python_interpreter_the_render_uses_threads(scene, monkeypatch):
+    """An application whose sys.executable is not Python (it would start
+    itself, not a worker): a warning, and the image in threads."""
+    workers.close_shared_pool()
+    monkeypatch.setattr(sys, "executable", "/opt/blender/blender")
+    result = Renderer(scene, threads=2).render(_settings("block_cuts", threads=2))
+    assert result.stats["workers"] == "2 threads"
+    assert len(result.warnings) == 1 and "no Python interpreter" in result.warnings[0]
+    monkeypatch.undo()
+    _assert_same(result, Renderer(scene, threads=1).render(_settings("block_cuts", threads=1)))
+
+
+def test_worker_answers_setup_and_tiles_and_reports_a_failing_tile(scene):
+    """The worker's side of the pipe, in this process: a tile's result is
+    the one of shade_tile, CPU and rays are cumulative, and a tile that
+    raises is answered with its traceback (the worker goes on)."""
+    from lightcuts_core.raytrace import Tracer
+    renderer = Renderer(scene, threads=1)
+    setup = renderer.light_setup(RenderSettings())
+    settings = _settings("block_cuts", threads=1).validate()
+    # all shading points of the image as one tile
+    from lightcuts_core.camera import generate_rays
+    from lightcuts_core.render import shading_points
+    ys, xs = np.divmod(np.arange(scene.width * scene.height), scene.width)
+    origin, direction = generate_rays(scene, xs + 0.5, ys + 0.5)
+    hit, points = shading_points(scene, renderer.tri_normal_geo, origin, direction,
+                                 renderer.tracer.intersect(origin, direction))
+    xy = np.stack([xs[hit], ys[hit]], axis=1)
+    bad_points = points.take(np.arange(3))
+    bad_points.position = bad_points.position[:1]  # mismatched arrays: the tile raises
+    inp = io.BytesIO()
+    for message in (("setup", (setup.scene, setup.forest, None, renderer.offset_scale)),
+                    ("tile", 0, (points, xy, settings)), ("tile", 1, (bad_points, xy[:3], settings)),
+                    ("setup", (setup.scene, setup.forest, None, renderer.offset_scale)),  # (a new tracer)
+                    ("tile", 2, (points, xy, settings)), ("exit",)):
+        pickle.dump(message, inp)
+    inp.seek(0)
+    out = io.BytesIO()
+    workers._serve(inp, out)
+    out.seek(0)
+    replies = []
+    while True:
+        try:
+            replies.append(pickle.load(out))
+        except EOFError:
+            break
+    assert [r[0] for r in replies] == ["ready", "done", "error", "done"]
+    first, failed, third = replies[1:]
+    assert failed[1] == 1 and "Traceback" in failed[2]
+    expected = workers.shade_tile(points, xy, setup.forest, setup.scene, Tracer(scene.tri_vertices, threads=1),
+                                  renderer.offset_scale, settings)
+    for reply in (first, third):
+        np.testing.assert_array_equal(reply[2].radiance, expected.radiance)
+        np.testing.assert_array_equal(reply[2].cut_size, expected.cut_size)
+    # rays, cumulative over the tracers of both set-ups
+    assert third[5] == 2 * first[5] == 2 * int(expected.shadow_rays.sum())
+    assert third[3] >= first[3] > 0 and third[4] >= first[4] > 0  # CPU and Embree CPU, cumulative
