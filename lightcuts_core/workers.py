@@ -82,8 +82,11 @@ def worker_command() -> list:
 
 def _worker_env() -> dict:
     env = dict(os.environ)
-    # The parent's import path (the add-on's wheels, the core's directory).
-    env["PYTHONPATH"] = os.pathsep.join(p for p in sys.path if p)
+    # The parent's copy of the core first, then the parent's import path
+    # (an installed extension's wheels).
+    core_dir = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    paths = [core_dir] + [p for p in sys.path if p and os.path.abspath(p) != core_dir]
+    env["PYTHONPATH"] = os.pathsep.join(paths)
     # One thread per worker: BLAS's own threads spin on the render's cores.
     for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
         env[var] = "1"
@@ -103,7 +106,9 @@ class _Worker:
         self.rays_seen = 0
         try:
             self.proc = subprocess.Popen(worker_command(), stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                         env=_worker_env())
+                                         env=_worker_env(),
+                                         # (Windows: no console window per worker)
+                                         creationflags=getattr(subprocess, "CREATE_NO_WINDOW", 0))
         except OSError as exc:
             raise WorkerError(f"could not start a worker process: {exc}") from exc
         self._reader = threading.Thread(target=self._read, args=(events,), daemon=True,

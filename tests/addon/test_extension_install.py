@@ -48,10 +48,13 @@ SCENE_AND_RENDER = textwrap.dedent("""
         sc.collection.objects.link(cam); sc.camera = cam
         sc.render.resolution_x, sc.render.resolution_y, sc.render.resolution_percentage = 32, 24, 100
         sc.render.engine = "LIGHTCUTS"
+        # 12 tiles in 2 worker processes, started from the installed extension
+        sc.lightcuts.threads, sc.lightcuts.tile_size = 2, 8
         sc.render.image_settings.file_format = "OPEN_EXR"
         sc.render.filepath = path
         bpy.ops.render.render(write_still=True)
-        return sc.render.engine
+        record = sys.modules["bl_ext.user_default.lightcuts.engine"].LAST_RENDER
+        return sc.render.engine, record["stats"].get("workers"), [m for _, m in record["reports"]]
 """)
 
 INSTALL = SCENE_AND_RENDER + textwrap.dedent("""
@@ -59,9 +62,10 @@ INSTALL = SCENE_AND_RENDER + textwrap.dedent("""
     res = bpy.ops.extensions.package_install_files(filepath=zip_path, repo="user_default",
                                                    enable_on_install=True)
     enabled = [a.module for a in bpy.context.preferences.addons]
-    engine = tiny_scene_render(exr)
+    engine, workers, reports = tiny_scene_render(exr)
     import lightcuts_core, embreex
     print("RESULT " + json.dumps({"install": sorted(res), "enabled": enabled, "engine": engine,
+                                  "workers": workers, "reports": reports,
                                   "core": lightcuts_core.__file__, "embreex": embreex.__file__}))
 """)
 
@@ -69,8 +73,9 @@ ENABLE_AGAIN = SCENE_AND_RENDER + textwrap.dedent("""
     import addon_utils
     exr = sys.argv[1]
     mod = addon_utils.enable("bl_ext.user_default.lightcuts", default_set=True)
-    engine = tiny_scene_render(exr)
-    print("RESULT " + json.dumps({"module": getattr(mod, "__name__", None), "engine": engine}))
+    engine, workers, reports = tiny_scene_render(exr)
+    print("RESULT " + json.dumps({"module": getattr(mod, "__name__", None), "engine": engine,
+                                  "workers": workers, "reports": reports}))
 """)
 
 
@@ -144,6 +149,7 @@ def test_install_enable_and_render(linux_zip, tmp_path):
     assert first["install"] == ["FINISHED"]
     assert "bl_ext.user_default.lightcuts" in first["enabled"]
     assert first["engine"] == "LIGHTCUTS"
+    assert first["workers"] == "2 processes", first["reports"]
     # both packages come from the extension's wheels, not the development tree
     assert str(sandbox) in first["core"], first
     assert str(sandbox) in first["embreex"], first
@@ -153,4 +159,5 @@ def test_install_enable_and_render(linux_zip, tmp_path):
     second = _run(ENABLE_AGAIN, [str(tmp_path / "second.exr")], env, tmp_path, "enable")
     assert second["module"] == "bl_ext.user_default.lightcuts"
     assert second["engine"] == "LIGHTCUTS"
+    assert second["workers"] == "2 processes", second["reports"]
     np.testing.assert_allclose(_read(tmp_path / "second.exr"), img, rtol=1e-5, atol=1e-7)
