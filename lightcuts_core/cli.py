@@ -31,7 +31,8 @@ def render_command(args) -> int:
         scene.width = args.width or scene.width
         scene.height = args.height or scene.height
     settings = RenderSettings(error=args.error, max_cut=args.max_cut, spp=args.spp,
-                              threads=args.threads, seed=args.seed, reference=args.reference,
+                              threads=args.threads, processes=args.processes, seed=args.seed,
+                              reference=args.reference,
                               block_cuts=(not args.lower_bounds) if args.block_cuts is None else args.block_cuts,
                               block_size=args.block_size,
                               visibility_grid=args.visibility_grid, lower_bounds=args.lower_bounds,
@@ -48,6 +49,8 @@ def render_command(args) -> int:
         result = renderer.render(settings, progress=progress)
     finally:
         renderer.close()
+    for message in result.warnings:
+        print(f"warning: {message}", file=sys.stderr)
     from .output import write_exr, write_png
     out = args.output
     os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
@@ -87,6 +90,8 @@ def main(argv=None) -> int:
     r.add_argument("--vpl-clamp", type=float, default=0.0,
                    help="VPL clamp distance in metres (default 0: 2%% of the scene diagonal)")
     r.add_argument("--threads", type=int, default=None, help="worker threads (default: all cores)")
+    r.add_argument("--processes", action=argparse.BooleanOptionalAction, default=True,
+                   help="tiles in one worker process per thread (default); --no-processes: threads")
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--width", type=int, default=None)
     r.add_argument("--height", type=int, default=None)
