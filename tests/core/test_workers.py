@@ -163,3 +163,21 @@ def test_worker_answers_setup_and_tiles_and_reports_a_failing_tile(scene):
     # rays, cumulative over the tracers of both set-ups
     assert third[5] == 2 * first[5] == 2 * int(expected.shadow_rays.sum())
     assert third[3] >= first[3] > 0 and third[4] >= first[4] > 0  # CPU and Embree CPU, cumulative
+
+
+def test_the_benchmarks_count_the_workers_cpu():
+    """bench's CPU / Embree CPU with worker processes counts their CPU (this
+    process alone spends less than the workers' Embree time), and
+    bench_workers renders the same image in all three modes."""
+    from lightcuts_core import bench, bench_workers
+    buf = io.StringIO()
+    rows = bench.run([200], 160, 96, ref_pixels=64, error=0.02, max_cut=1000, threads=2, repeat=1, out=buf)
+    assert rows[0]["stats"]["workers"] == "2 processes" and "(whole render, 2 processes)" in buf.getvalue()
+    assert rows[0]["cpu"] >= rows[0]["embree_cpu"] > 0
+    buf = io.StringIO()
+    med = bench_workers.run(200, 160, 96, threads=2, repeat=1, out=buf)
+    text = buf.getvalue()
+    assert "IMAGE DIFFERS" not in text and "processes against threads" in text
+    assert text.count("2 processes") >= 2 and set(med) == {"1 thread", "2 threads", "2 processes"}
+    for wall, cpu, embree in med.values():
+        assert wall > 0 and cpu >= embree > 0
