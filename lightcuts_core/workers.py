@@ -155,6 +155,7 @@ class WorkerPool:
         self.size = int(size)
         self.events: queue.Queue = queue.Queue()
         self.workers: list = []
+        self._busy = threading.Lock()  # one render's tiles at a time (renders in threads wait)
         try:
             self.workers = [_Worker(i, self.events) for i in range(self.size)]
             ready = set()
@@ -195,6 +196,10 @@ class WorkerPool:
         tiles finish. Returns the tiles not done (those never submitted
         after a stop). Raises WorkerError if a worker fails; the tiles not
         done are then in its `.unfinished`."""
+        with self._busy:
+            return self._run(setup_key, setup, tasks, n_tiles, on_done, should_stop)
+
+    def _run(self, setup_key, setup, tasks, n_tiles, on_done, should_stop):
         next_tile = 0
         done = set()
         stopped = False

@@ -181,3 +181,24 @@ def test_the_benchmarks_count_the_workers_cpu():
     assert text.count("2 processes") >= 2 and set(med) == {"1 thread", "2 threads", "2 processes"}
     for wall, cpu, embree in med.values():
         assert wall > 0 and cpu >= embree > 0
+
+
+def test_renders_in_two_threads_share_the_workers_one_at_a_time(scene):
+    """Two renders started at once from two threads (a script, say) both
+    use the pool, one after the other, and both images are right."""
+    import threading
+    expected = Renderer(scene, threads=1).render(_settings("block_cuts", threads=1, tile_size=8))
+    results = {}
+
+    def render(key):
+        results[key] = Renderer(scene, threads=2).render(_settings("block_cuts", threads=2, tile_size=8))
+
+    threads = [threading.Thread(target=render, args=(k,)) for k in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(120)
+    assert sorted(results) == [0, 1]
+    for result in results.values():
+        assert result.stats["workers"] == "2 processes" and not result.warnings
+        _assert_same(result, expected)
