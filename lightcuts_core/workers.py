@@ -210,8 +210,12 @@ class WorkerPool:
                     w.setup_key = setup_key
             while True:
                 if not stopped:
+                    # (the last tiles one per worker: a tile waiting behind a
+                    # running one could not go to a worker that is idle)
+                    tail = n_tiles - next_tile <= len(self.workers) * TILES_PER_WORKER
+                    limit = 1 if tail else TILES_PER_WORKER
                     for w in self.workers:
-                        while next_tile < n_tiles and len(w.in_flight) < TILES_PER_WORKER:
+                        while next_tile < n_tiles and len(w.in_flight) < limit:
                             w.send(("tile", next_tile, tasks(next_tile)))
                             w.in_flight.add(next_tile)
                             next_tile += 1
