@@ -230,7 +230,6 @@ class Renderer:
         # (their start-up and BVH builds included); their Embree CPU and
         # rays are counted in self.tracer.
         self.worker_cpu_seconds = 0.0
-        self._worker_key = _workers.new_setup_key()
 
     @property
     def visibility(self):
@@ -335,8 +334,7 @@ class Renderer:
             self.tracer.count_remote(rays, embree_cpu)
             tile_done(i, res)
 
-        key = (self._worker_key, id(setup), id(visibility))
-        return pool.run(key, (setup.scene, setup.forest, visibility, self.offset_scale), tile_task, n_tiles,
+        return pool.run((setup.scene, setup.forest, visibility, self.offset_scale), tile_task, n_tiles,
                         on_done, should_stop)
 
     def _cancelled_result(self, t_start: float) -> RenderResult:

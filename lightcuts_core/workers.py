@@ -16,7 +16,8 @@ each worker is `python -m lightcuts_core.workers`, started with the parent's
 interpreter (sys.executable) and import path. A render sends every worker
 its light setup once (scene, light forest, visibility grid; the worker
 builds its own BVH), then tiles: a tile's shading points in, its CutResult
-out, as pickles over the worker's stdin and stdout. A reader thread per
+out, as pickles over the worker's stdin and stdout; at the end the workers
+drop the set-up (an idle worker holds no scene). A reader thread per
 worker waits on its stdout, so the render loop waits on one queue for the
 next finished tile and checks cancel in between.
 
@@ -39,7 +40,6 @@ import sys
 import threading
 import time
 import traceback
-import uuid
 
 START_TIMEOUT = 120.0   # seconds for a new worker to import numpy, embreex and the core
 POLL_SECONDS = 0.1      # the render loop checks cancel at least this often
@@ -99,7 +99,6 @@ class _Worker:
 
     def __init__(self, index: int, events: "queue.Queue"):
         self.index = index
-        self.setup_key = None
         self.in_flight: set = set()
         self.cpu_seen = 0.0      # its cumulative CPU and Embree CPU at its last reply
         self.embree_seen = 0.0
@@ -184,30 +183,29 @@ class WorkerPool:
             w.close()
         self.workers = []
 
-    def run(self, setup_key, setup, tasks, n_tiles: int, on_done, should_stop) -> list:
+    def run(self, setup, tasks, n_tiles: int, on_done, should_stop) -> list:
         """Refine tiles 0..n_tiles-1 in the workers, in order of submission.
 
-        setup_key: identifies `setup` (scene, forest, visibility,
-        offset_scale), sent to a worker only when it holds another. tasks(i):
-        the task of tile i (points, xy, settings). on_done(i, result,
-        cpu_seconds, embree_cpu_seconds, rays): called in this thread as
-        tiles finish, with the worker's CPU, Embree CPU and rays since its
-        last reply. should_stop(): True stops submitting (Esc); running
+        setup: (scene, forest, visibility, offset_scale), sent to every
+        worker first and dropped by them at the end (an idle worker holds
+        no scene). tasks(i): the task of tile i (points, xy, settings).
+        on_done(i, result, cpu_seconds, embree_cpu_seconds, rays): called in
+        this thread as tiles finish, with the worker's CPU, Embree CPU and
+        rays since its last reply. should_stop(): polled after each finished
+        tile and every POLL_SECONDS; True stops submitting (Esc), running
         tiles finish. Returns the tiles not done (those never submitted
         after a stop). Raises WorkerError if a worker fails; the tiles not
         done are then in its `.unfinished`."""
         with self._busy:
-            return self._run(setup_key, setup, tasks, n_tiles, on_done, should_stop)
+            return self._run(setup, tasks, n_tiles, on_done, should_stop)
 
-    def _run(self, setup_key, setup, tasks, n_tiles, on_done, should_stop):
+    def _run(self, setup, tasks, n_tiles, on_done, should_stop):
         next_tile = 0
         done = set()
         stopped = False
         try:
             for w in self.workers:
-                if w.setup_key != setup_key:
-                    w.send(("setup", setup))
-                    w.setup_key = setup_key
+                w.send(("setup", setup))
             while True:
                 if not stopped:
                     # (the last tiles one per worker: a tile waiting behind a
@@ -241,6 +239,8 @@ class WorkerPool:
                 else:  # "died"
                     raise WorkerError(f"worker process {index} exited (code {w.proc.wait()}) "
                                       f"while refining tiles {sorted(w.in_flight)}")
+            for w in self.workers:
+                w.send(("drop",))
         except WorkerError as exc:
             exc.unfinished = [i for i in range(n_tiles) if i not in done]
             _discard(self)
@@ -286,17 +286,13 @@ def close_shared_pool() -> None:
 atexit.register(close_shared_pool)
 
 
-def new_setup_key() -> str:
-    return uuid.uuid4().hex
-
-
 # -- the worker's side ------------------------------------------------------
 
 def _serve(inp, out) -> None:
     """Answer the parent's messages until it says exit or closes the pipe:
     ("setup", (scene, forest, visibility, offset_scale)), ("tile", i, (points,
     xy, settings)) -> ("done", i, CutResult, cpu s, Embree cpu s, rays) or
-    ("error", i, traceback text)."""
+    ("error", i, traceback text), ("drop",): forget the set-up."""
     from .raytrace import Tracer
 
     def reply(message):
@@ -313,17 +309,21 @@ def _serve(inp, out) -> None:
             return
         if message[0] == "exit":
             return
-        if message[0] == "setup":
+        if message[0] in ("setup", "drop"):
             if state is not None:
                 earlier[0] += state[0].cpu_seconds
                 earlier[1] += state[0].rays_traced
                 state[0].close()
-            scene, forest, visibility, offset_scale = message[1]
-            state = (Tracer(scene.tri_vertices, threads=1), scene, forest, visibility, offset_scale)
+                state = None
+            if message[0] == "setup":
+                scene, forest, visibility, offset_scale = message[1]
+                state = (Tracer(scene.tri_vertices, threads=1), scene, forest, visibility, offset_scale)
             continue
         _, i, (points, xy, settings) = message
-        tracer, scene, forest, visibility, offset_scale = state
         try:
+            if state is None:
+                raise RuntimeError("a tile before any set-up")
+            tracer, scene, forest, visibility, offset_scale = state
             result = shade_tile(points, xy, forest, scene, tracer, offset_scale, settings, visibility)
         except Exception:
             reply(("error", i, traceback.format_exc()))

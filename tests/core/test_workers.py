@@ -120,8 +120,9 @@ def test_without_a_python_interpreter_the_render_uses_threads(scene, monkeypatch
 
 def test_worker_answers_setup_and_tiles_and_reports_a_failing_tile(scene):
     """The worker's side of the pipe, in this process: a tile's result is
-    the one of shade_tile, CPU and rays are cumulative, and a tile that
-    raises is answered with its traceback (the worker goes on)."""
+    the one of shade_tile, CPU and rays are cumulative, a tile that raises
+    is answered with its traceback (the worker goes on), and after "drop"
+    the worker holds no set-up."""
     from lightcuts_core.raytrace import Tracer
     renderer = Renderer(scene, threads=1)
     setup = renderer.light_setup(RenderSettings())
@@ -140,7 +141,8 @@ def test_worker_answers_setup_and_tiles_and_reports_a_failing_tile(scene):
     for message in (("setup", (setup.scene, setup.forest, None, renderer.offset_scale)),
                     ("tile", 0, (points, xy, settings)), ("tile", 1, (bad_points, xy[:3], settings)),
                     ("setup", (setup.scene, setup.forest, None, renderer.offset_scale)),  # (a new tracer)
-                    ("tile", 2, (points, xy, settings)), ("exit",)):
+                    ("tile", 2, (points, xy, settings)), ("drop",), ("tile", 3, (points, xy, settings)),
+                    ("exit",)):
         pickle.dump(message, inp)
     inp.seek(0)
     out = io.BytesIO()
@@ -152,9 +154,10 @@ def test_worker_answers_setup_and_tiles_and_reports_a_failing_tile(scene):
             replies.append(pickle.load(out))
         except EOFError:
             break
-    assert [r[0] for r in replies] == ["ready", "done", "error", "done"]
-    first, failed, third = replies[1:]
+    assert [r[0] for r in replies] == ["ready", "done", "error", "done", "error"]
+    first, failed, third, dropped = replies[1:]
     assert failed[1] == 1 and "Traceback" in failed[2]
+    assert dropped[1] == 3 and "before any set-up" in dropped[2]  # (the set-up was dropped)
     expected = workers.shade_tile(points, xy, setup.forest, setup.scene, Tracer(scene.tri_vertices, threads=1),
                                   renderer.offset_scale, settings)
     for reply in (first, third):
@@ -202,3 +205,23 @@ def test_renders_in_two_threads_share_the_workers_one_at_a_time(scene):
     for result in results.values():
         assert result.stats["workers"] == "2 processes" and not result.warnings
         _assert_same(result, expected)
+
+
+def test_each_render_sends_its_set_up_and_the_workers_drop_it_at_the_end(scene, monkeypatch):
+    sent = []
+    real = workers._Worker.send
+
+    def spy(self, message):
+        sent.append((self.index, message[0]))
+        return real(self, message)
+
+    monkeypatch.setattr(workers._Worker, "send", spy)
+    renderer = Renderer(scene, threads=2)
+    for _ in range(2):
+        renderer.render(_settings("block_cuts", threads=2))
+    for index in range(2):
+        kinds = [k for i, k in sent if i == index]
+        # setup, its tiles, drop -- twice (an idle worker holds no scene)
+        assert kinds[0] == "setup" and kinds.count("setup") == 2 and kinds.count("drop") == 2
+        assert kinds[-1] == "drop" and kinds[kinds.index("drop") + 1] == "setup"
+        assert set(kinds) == {"setup", "tile", "drop"}
