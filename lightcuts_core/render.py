@@ -327,6 +327,10 @@ class Renderer:
         """Refine the tiles in the shared pool of self.threads worker
         processes (workers.py); returns the tiles not done after a stop.
         Their CPU, Embree CPU and rays are added to this renderer's."""
+        scene = setup.scene
+        setup_bytes = sum(a.nbytes for a in vars(scene).values() if isinstance(a, np.ndarray))
+        setup_bytes += sum(a.nbytes for a in vars(setup.forest).values() if isinstance(a, np.ndarray))
+        _workers.check_memory(self.threads, setup_bytes, scene.tri_vertices.shape[0])
         pool = _workers.shared_pool(self.threads)
 
         def on_done(i, res, cpu, embree_cpu, rays):
@@ -509,7 +513,7 @@ class Renderer:
             except _workers.WorkerError as exc:
                 remaining = getattr(exc, "unfinished", remaining)
                 in_workers = False
-                result.warnings.append(f"Worker processes failed, the render went on in threads: {exc}")
+                result.warnings.append(f"The tiles rendered in threads, not in worker processes: {exc}")
         if remaining and not state["cancelled"]:
             self._run_in_threads(remaining, shade, tile_done, should_stop)
         cancelled = state["cancelled"]

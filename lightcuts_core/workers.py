@@ -46,8 +46,43 @@ POLL_SECONDS = 0.1      # the render loop checks cancel at least this often
 TILES_PER_WORKER = 2    # in flight per worker: one running, one waiting in its pipe
 
 
+# Memory a worker needs beside its copy of the set-up: Python, numpy and
+# embreex, a tile's arrays; and Embree's BVH and mesh copy per triangle.
+WORKER_BASE_BYTES = 150 << 20
+BVH_BYTES_PER_TRIANGLE = 160
+MEMORY_SHARE = 0.5  # the workers may take at most this share of the available memory
+
+
 class WorkerError(RuntimeError):
-    """A worker process could not start, died, or could not take a task."""
+    """A worker process could not start, died, could not take a task, or
+    the workers would not fit in memory."""
+
+
+def available_memory() -> int | None:
+    """Bytes of memory available to new processes (Linux: MemAvailable; else
+    the free physical pages), or None where it cannot be read."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (AttributeError, ValueError, OSError):
+        return None
+
+
+def check_memory(size: int, setup_bytes: int, n_triangles: int) -> None:
+    """WorkerError when `size` workers, each with its copy of a set-up of
+    setup_bytes and a BVH of n_triangles, would take more than MEMORY_SHARE
+    of the available memory (threads share one copy instead)."""
+    need = size * (WORKER_BASE_BYTES + setup_bytes + BVH_BYTES_PER_TRIANGLE * n_triangles)
+    free = available_memory()
+    if free is not None and need > MEMORY_SHARE * free:
+        raise WorkerError(f"{size} worker processes would need about {need / 2**30:.1f} GiB for their copies "
+                          f"of the scene, more than half of the {free / 2**30:.1f} GiB available")
 
 
 def shade_tile(points, xy, forest, scene, tracer, offset_scale, settings, visibility=None,

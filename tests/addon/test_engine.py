@@ -205,7 +205,7 @@ def test_worker_processes_render_in_blender_and_a_failure_is_reported(empty_scen
     record = render_lightcuts(empty_scene)
     assert record["error"] is None and record["stats"]["workers"] == "2 threads"
     warnings = [m for level, m in record["reports"] if level == 'WARNING']
-    assert len(warnings) == 1 and "Worker processes failed" in warnings[0]
+    assert len(warnings) == 1 and "rendered in threads, not in worker processes" in warnings[0]
     np.testing.assert_array_equal(record["result"].radiance, in_workers)
     monkeypatch.undo()
 

@@ -97,7 +97,7 @@ def test_a_worker_that_dies_leaves_the_render_to_threads(scene):
     assert killed and not result.cancelled
     assert result.stats["tiles_done"] == result.stats["tiles"]
     assert result.stats["workers"] == "2 threads"
-    assert len(result.warnings) == 1 and "went on in threads" in result.warnings[0]
+    assert len(result.warnings) == 1 and "rendered in threads" in result.warnings[0]
     assert "exited" in result.warnings[0]
     _assert_same(result, expected)
     # the next render starts new workers
@@ -225,3 +225,19 @@ def test_each_render_sends_its_set_up_and_the_workers_drop_it_at_the_end(scene, 
         assert kinds[0] == "setup" and kinds.count("setup") == 2 and kinds.count("drop") == 2
         assert kinds[-1] == "drop" and kinds[kinds.index("drop") + 1] == "setup"
         assert set(kinds) == {"setup", "tile", "drop"}
+
+
+def test_workers_that_would_not_fit_in_memory_leave_the_render_to_threads(scene, monkeypatch):
+    """Each worker holds a copy of the scene and its own BVH: when the
+    workers would take more than half of the available memory, the render
+    uses threads (one copy) and says why."""
+    workers.check_memory(2, 10 << 20, 100_000)  # a small scene fits this machine
+    monkeypatch.setattr(workers, "available_memory", lambda: 200 << 20)
+    with pytest.raises(workers.WorkerError, match="GiB"):
+        workers.check_memory(2, 0, 0)  # 2 x 150 MiB > half of 200 MiB
+    result = Renderer(scene, threads=2).render(_settings("block_cuts", threads=2))
+    assert result.stats["workers"] == "2 threads"
+    assert len(result.warnings) == 1 and "would need about" in result.warnings[0]
+    _assert_same(result, Renderer(scene, threads=1).render(_settings("block_cuts", threads=1)))
+    monkeypatch.setattr(workers, "available_memory", lambda: None)  # (cannot be read: no check)
+    assert Renderer(scene, threads=2).render(_settings("block_cuts", threads=2)).stats["workers"] == "2 processes"
