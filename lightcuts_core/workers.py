@@ -49,7 +49,7 @@ TILES_PER_WORKER = 2    # in flight per worker: one running, one waiting in its 
 # Memory a worker needs beside its copy of the set-up: Python, numpy and
 # embreex, a tile's arrays; and Embree's BVH and mesh copy per triangle.
 WORKER_BASE_BYTES = 150 << 20
-BVH_BYTES_PER_TRIANGLE = 160
+BVH_BYTES_PER_TRIANGLE = 160  # (measured: 133 for 1M triangles, the process's RSS after a Tracer)
 MEMORY_SHARE = 0.5  # the workers may take at most this share of the available memory
 
 
