@@ -31,7 +31,8 @@ On blend_scenes/conference.blend (24 area lights, Lightcuts light budget
 Times are wall-clock seconds of bpy.ops.render.render for Cycles (scene sync
 and BVH included) and the engine's total for Lightcuts (export included) on
 this machine's shared cores, and the process's CPU seconds (all threads) of
-the same calls, steadier when other work shares the cores.
+the same calls, steadier when other work shares the cores; for Lightcuts
+plus the CPU seconds of its worker processes (stats "worker_cpu_seconds").
 """
 
 from __future__ import annotations
@@ -134,7 +135,8 @@ def render_lightcuts(args, use_indirect, tmp):
         raise RuntimeError(f"Lightcuts render failed: {record['error']}")
     stats = dict(record["stats"])
     stats["time_wall"] = elapsed
-    stats["time_cpu"] = cpu
+    # Blender's process and the worker processes (Cycles renders in Blender's process)
+    stats["time_cpu"] = cpu + float(stats.get("worker_cpu_seconds", 0.0))
     stats["light_budget"] = int(scene.lightcuts.light_budget)
     return read_rgb(scene.render.filepath), stats
 

@@ -17,7 +17,8 @@ Other scenes: room (4,000 point lights), area (4,000 lights on area
 panels, oriented), cornell (Cornell box). --indirect adds VPLs (indirect
 light) to every mode. --block overrides block-cut settings of the modes
 with block cuts, e.g. --block block_size=4 block_coherence=0.8.
-Times are wall seconds and process CPU seconds (all threads) of this run;
+Times are wall seconds and CPU seconds (all threads, and the worker
+processes' CPU for their tiles) of this run;
 on a shared machine CPU time varies less. With --repeat N every mode is
 rendered N times, alternating, and the medians are printed. Compare ratios
 within one run.
@@ -95,7 +96,8 @@ def run(scenes, width, height, ref_pixels, error, out=sys.stdout, repeat=1, mode
                 last[mode] = renderer.render(RenderSettings(error=error, visibility_cache_dir=cache_dir,
                                                             **settings))
                 wall[mode].append(time.perf_counter() - t0)
-                cpu[mode].append(time.process_time() - c0)
+                # (this process and the worker processes)
+                cpu[mode].append(time.process_time() - c0 + last[mode].stats["worker_cpu_seconds"])
         base = None
         for mode in modes:
             res = last[mode]
@@ -127,13 +129,13 @@ def main(argv=None) -> int:
                         help="the modes to run (default: all; the first is the baseline)")
     parser.add_argument("--indirect", action="store_true", help="indirect light (VPLs) in every mode")
     parser.add_argument("--block", nargs="+", default=[], metavar="KEY=VALUE",
-                        help="block-cut settings for the block modes (block_size, block_split_cut, "
-                             "block_coherence)")
+                        help="block-cut settings for the block modes (block_size, block_min_size, "
+                             "block_split_cut, block_coherence)")
     args = parser.parse_args(argv)
     block = {}
     for item in args.block:
         key, _, value = item.partition("=")
-        if key not in ("block_size", "block_split_cut", "block_coherence"):
+        if key not in ("block_size", "block_min_size", "block_split_cut", "block_coherence"):
             parser.error(f"--block: unknown setting {key!r}")
         block[key] = float(value) if key == "block_coherence" else int(value)
     run(args.scenes, args.width, args.height, args.ref_pixels, args.error, repeat=args.repeat,

@@ -60,6 +60,7 @@ class RenderSettings:
     # conference room (README "Extensions"). Lower bounds need it off.
     block_cuts: bool = True
     block_size: int = 4
+    block_min_size: int = 1
     block_split_cut: int = 1000
     block_coherence: float = 0.8
     # Invisible clusters (seed sec. 3.1): a view-independent, cached
@@ -92,6 +93,8 @@ class RenderSettings:
             raise ValueError(f"tile_size must be >= 1, got {self.tile_size}")
         if self.block_size < 1 or self.block_size & (self.block_size - 1):
             raise ValueError(f"block_size must be a power of two >= 1, got {self.block_size}")
+        if self.block_min_size < 1 or self.block_min_size & (self.block_min_size - 1):
+            raise ValueError(f"block_min_size must be a power of two >= 1, got {self.block_min_size}")
         if self.lower_bounds and self.block_cuts:
             raise ValueError("lower_bounds (shaft culling) works with per-pixel cuts: "
                              "turn block_cuts off to use it")
@@ -504,6 +507,7 @@ class Renderer:
             if progress is not None:
                 progress(done / n_tiles, tile)
 
+        worker_cpu0 = self.worker_cpu_seconds
         remaining = list(range(n_tiles))
         in_workers = settings.processes and self.threads > 1 and full_visibility is None and n_tiles > 1
         if in_workers:
@@ -541,6 +545,9 @@ class Renderer:
             "block_size_mean": float(s_block[hit_mask].mean()) if hit_mask.any() else 0.0,
             "tiles_done": done, "tiles": n_tiles,
             "workers": f"{self.threads} processes" if in_workers else f"{self.threads} threads",
+            # CPU seconds the worker processes spent on this render (not in
+            # this process's time.process_time)
+            "worker_cpu_seconds": float(self.worker_cpu_seconds - worker_cpu0),
             "indirect": scene.n_vpl > 0, "vpls": int(scene.n_vpl),
             "lights_direct": int(scene.n_lights - scene.n_vpl),
             "vpl_clamp": float(scene.vpl_clamp), "vpl_clamped_energy": float(setup.clamped_energy or 0.0),

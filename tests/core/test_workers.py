@@ -241,3 +241,23 @@ def test_workers_that_would_not_fit_in_memory_leave_the_render_to_threads(scene,
     _assert_same(result, Renderer(scene, threads=1).render(_settings("block_cuts", threads=1)))
     monkeypatch.setattr(workers, "available_memory", lambda: None)  # (cannot be read: no check)
     assert Renderer(scene, threads=2).render(_settings("block_cuts", threads=2)).stats["workers"] == "2 processes"
+
+
+def test_a_render_reports_the_cpu_its_workers_spent(scene, monkeypatch):
+    """stats['worker_cpu_seconds']: what the benchmarks add to this process's
+    CPU time (bench_extensions, the add-on's bench_gi against Cycles)."""
+    renderer = Renderer(scene, threads=2)
+    before = renderer.worker_cpu_seconds
+    procs = renderer.render(_settings("block_cuts", threads=2))
+    assert procs.stats["worker_cpu_seconds"] == pytest.approx(renderer.worker_cpu_seconds - before)
+    assert procs.stats["worker_cpu_seconds"] > 0
+    threads = renderer.render(_settings("block_cuts", threads=2, processes=False))
+    assert threads.stats["worker_cpu_seconds"] == 0
+    # bench_extensions' CPU column with this process's clock stopped: the
+    # workers' CPU alone, more than 0
+    from lightcuts_core import bench_extensions
+    monkeypatch.setattr(bench_extensions.time, "process_time", lambda: 0.0)
+    buf = io.StringIO()
+    bench_extensions.run(["room"], 160, 96, 64, 0.02, out=buf, modes=["block cuts"])
+    cpu = float(buf.getvalue().split("| cpu")[1].split("s (")[0])
+    assert cpu > 0
