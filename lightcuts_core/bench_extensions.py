@@ -129,13 +129,13 @@ def main(argv=None) -> int:
                         help="the modes to run (default: all; the first is the baseline)")
     parser.add_argument("--indirect", action="store_true", help="indirect light (VPLs) in every mode")
     parser.add_argument("--block", nargs="+", default=[], metavar="KEY=VALUE",
-                        help="block-cut settings for the block modes (block_size, block_min_size, "
-                             "block_split_cut, block_coherence)")
+                        help="block-cut settings for the block modes (block_size, block_split_cut, "
+                             "block_coherence)")
     args = parser.parse_args(argv)
     block = {}
     for item in args.block:
         key, _, value = item.partition("=")
-        if key not in ("block_size", "block_min_size", "block_split_cut", "block_coherence"):
+        if key not in ("block_size", "block_split_cut", "block_coherence"):
             parser.error(f"--block: unknown setting {key!r}")
         block[key] = float(value) if key == "block_coherence" else int(value)
     run(args.scenes, args.width, args.height, args.ref_pixels, args.error, repeat=args.repeat,

@@ -521,14 +521,13 @@ def _run_min(values, start, end):
 def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, error: float = 0.02,
                       max_cut: int = 1000, offset_scale: float | None = None, block_size: int = 4,
                       split_cut: int | None = None, coherence: float = 0.8,
-                      min_cut_to_judge: int = 16, visibility=None, min_block_size: int = 1) -> CutResult:
+                      min_cut_to_judge: int = 16, visibility=None) -> CutResult:
     """Lightcuts with coherent block cuts for P shading points with pixel
     coordinates pixel_xy (P,2) int. A block still refining is split in 4 when
     its cut reaches split_cut nodes (default 1000), or, once its cut has
     min_cut_to_judge nodes, when its darkest point's estimate is below
-    `coherence` times the block's mean; blocks of min_block_size pixels a
-    side (a power of two) split no further. A block whose cut is full
-    (max_cut) is done. Returns per-point results in the input order; timings include
+    `coherence` times the block's mean. A block whose cut is full (max_cut)
+    is done. Returns per-point results in the input order; timings include
     'block_size' (P,) in CutResult.timings['block_size'] (the side of the
     block whose cut each point used)."""
     timings: dict = {}
@@ -548,7 +547,6 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
 
     with timer("cut_selection"):
         top = max(0, int(np.ceil(np.log2(max(block_size, 1)))))
-        bottom = min(top, max(0, int(np.ceil(np.log2(max(min_block_size, 1))))))  # (the smallest level)
         xy = np.asarray(pixel_xy, np.int64)
         morton = _morton2(xy[:, 0], xy[:, 1])
         order = np.argsort(morton, kind="stable")
@@ -635,7 +633,7 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
             # done: its quadrants would inherit the full cut and could not
             # refine it.)
             wanting = np.bincount(e_g[want], minlength=n_groups) > 0
-            split = wanting & (groups.level > bottom) & ((cut_size >= split_cut)
+            split = wanting & (groups.level > 0) & ((cut_size >= split_cut)
                                                     | (uneven & (cut_size >= min_cut_to_judge)))
         if split.any():
             with timer("cut_selection"):

@@ -60,7 +60,6 @@ class RenderSettings:
     # conference room (README "Extensions"). Lower bounds need it off.
     block_cuts: bool = True
     block_size: int = 4
-    block_min_size: int = 1
     block_split_cut: int = 1000
     block_coherence: float = 0.8
     # Invisible clusters (seed sec. 3.1): a view-independent, cached
@@ -93,8 +92,6 @@ class RenderSettings:
             raise ValueError(f"tile_size must be >= 1, got {self.tile_size}")
         if self.block_size < 1 or self.block_size & (self.block_size - 1):
             raise ValueError(f"block_size must be a power of two >= 1, got {self.block_size}")
-        if self.block_min_size < 1 or self.block_min_size & (self.block_min_size - 1):
-            raise ValueError(f"block_min_size must be a power of two >= 1, got {self.block_min_size}")
         if self.lower_bounds and self.block_cuts:
             raise ValueError("lower_bounds (shaft culling) works with per-pixel cuts: "
                              "turn block_cuts off to use it")

@@ -100,7 +100,7 @@ def shade_tile(points, xy, forest, scene, tracer, offset_scale, settings, visibi
         return refine_block_cuts(points, xy, forest, scene, tracer, settings.error, settings.max_cut,
                                  offset_scale, block_size=settings.block_size,
                                  split_cut=settings.block_split_cut, visibility=visibility,
-                                 coherence=settings.block_coherence, min_block_size=settings.block_min_size)
+                                 coherence=settings.block_coherence)
     return refine_cuts(points, forest, scene, tracer, settings.error, settings.max_cut, offset_scale,
                        visibility=visibility, full_visibility=full_visibility)
 
