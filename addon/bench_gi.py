@@ -71,6 +71,22 @@ def rel_rmse(img, ref):
     return float(np.sqrt(np.mean((y - yr) ** 2)) / yr.mean())
 
 
+def cycles_at_equal_error(rows, lc_err, col):
+    """Cycles' samples and times for the error lc_err, from a sweep rows of
+    (spp, seconds, ..., cpu seconds at index 5) with its errors in column
+    col: Cycles' error is noise, ~ 1/sqrt(spp), so from the sweep point of
+    nearest error n_eq = n (e_n / lc_err)^2, its times scaled by n_eq / n
+    (that point's fixed costs included). (n, n_eq, seconds, cpu seconds), or
+    None without a usable point."""
+    usable = [r for r in rows if r[col] > 0]
+    if lc_err <= 0 or not usable:
+        return None
+    best = min(usable, key=lambda r: abs(math.log(r[col] / lc_err)))
+    n, seconds = best[0], best[1]
+    n_eq = n * (best[col] / lc_err) ** 2
+    return n, n_eq, seconds * n_eq / n, best[5] * n_eq / n
+
+
 def make_diffuse():
     """Every Principled BSDF purely Lambertian (Metallic, Specular IOR Level,
     Coat, Sheen, Transmission, Diffuse Roughness 0; Alpha 1): Cycles and the Lightcuts exporter then model the same
@@ -245,17 +261,12 @@ def main(argv=None):
           f"clamp {gi['vpl_clamp']:.3f} m removes {100 * gi['vpl_clamped_energy']:.2f}% of the VPLs' light; "
           f"Lightcuts GI / Cycles luminance {y_ratio:.3f}.")
     if rows:
-        # Cycles' error is noise: error ~ 1/sqrt(spp). From the sweep point whose
-        # error is nearest the Lightcuts image's, the samples for equal error, and
-        # its times scaled by the sample ratio (that point's fixed costs included).
         for label, lc_err, col in (("relative RMSE, corrected", corrected(e_gi), 3),
                                    ("mean relative error", mean_rel_err(gi_img, ref), 4)):
-            usable = [r for r in rows if r[col] > 0]
-            if lc_err <= 0 or not usable:
+            eq = cycles_at_equal_error(rows, lc_err, col)
+            if eq is None:
                 continue
-            n, seconds, *_ = best = min(usable, key=lambda r: abs(math.log(r[col] / lc_err)))
-            n_eq = n * (best[col] / lc_err) ** 2
-            t_eq, cpu_eq = seconds * n_eq / n, best[5] * n_eq / n
+            n, n_eq, t_eq, cpu_eq = eq
             print(f"Cycles at equal error ({label} {100 * lc_err:.2f}%): {n_eq:.0f} spp (from {n} spp), about "
                   f"{t_eq:.1f} s / {cpu_eq:.1f} CPU s against Lightcuts' {gi['time_blender_total']:.1f} s / "
                   f"{gi['time_cpu']:.1f} CPU s: Cycles takes x{t_eq / gi['time_blender_total']:.2f} "
