@@ -490,12 +490,13 @@ class Renderer:
                         "vpl_clamped_energy": float(setup.clamped_energy or 0.0)}
         n_tiles = len(tiles)
         done = 0
-        state = {"cancelled": False}
+        cancelled = False
 
         def should_stop():
-            if not state["cancelled"] and cancel is not None and cancel():
-                state["cancelled"] = True
-            return state["cancelled"]
+            nonlocal cancelled
+            if not cancelled and cancel is not None and cancel():
+                cancelled = True
+            return cancelled
 
         def tile_done(i, res):
             nonlocal done
@@ -515,9 +516,8 @@ class Renderer:
                 remaining = getattr(exc, "unfinished", remaining)
                 in_workers = False
                 result.warnings.append(f"The tiles rendered in threads, not in worker processes: {exc}")
-        if remaining and not state["cancelled"]:
+        if remaining and not cancelled:
             self._run_in_threads(remaining, shade, tile_done, should_stop)
-        cancelled = state["cancelled"]
 
         hit_mask = s_alpha > 0
         n_pixels = xs.size
@@ -541,7 +541,8 @@ class Renderer:
             "visibility_from_cache": bool(visibility is not None and visibility.from_cache),
             "block_size_mean": float(s_block[hit_mask].mean()) if hit_mask.any() else 0.0,
             "tiles_done": done, "tiles": n_tiles,
-            "workers": f"{self.threads} processes" if in_workers else f"{self.threads} threads",
+            "workers": (f"{self.threads} processes" if in_workers
+                        else f"{self.threads} thread{'s' if self.threads > 1 else ''}"),
             # CPU seconds the worker processes spent on this render (not in
             # this process's time.process_time)
             "worker_cpu_seconds": float(self.worker_cpu_seconds - worker_cpu0),

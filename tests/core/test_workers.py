@@ -50,7 +50,7 @@ def test_processes_give_the_image_of_threads_and_of_one_thread(scene, mode, tmp_
     threads = Renderer(scene, threads=2).render(_settings(mode, threads=2, processes=False, **cache))
     one = Renderer(scene, threads=1).render(_settings(mode, threads=1, **cache))
     assert procs.stats["workers"] == "2 processes" and not procs.warnings
-    assert threads.stats["workers"] == "2 threads" and one.stats["workers"] == "1 threads"
+    assert threads.stats["workers"] == "2 threads" and one.stats["workers"] == "1 thread"
     assert procs.stats["tiles_done"] == procs.stats["tiles"] == 9
     _assert_same(procs, threads)
     _assert_same(procs, one)
