@@ -48,7 +48,7 @@ class RenderSettings:
     threads: int | None = None
     # Tiles refined in `threads` worker processes (workers.py: numpy work in
     # threads is serialised by Python's lock); False: in threads. One
-    # thread, and lower bounds, always render in this process.
+    # thread always renders in this process.
     processes: bool = True
     seed: int = 0
     reference: bool = False
@@ -323,10 +323,11 @@ class Renderer:
                     tile_done(*f.result())
                 stopped = stopped or should_stop()  # (submit nothing more; running tiles finish)
 
-    def _run_in_workers(self, setup, visibility, tile_task, n_tiles, tile_done, should_stop):
+    def _run_in_workers(self, setup, visibility, full_visibility, tile_task, n_tiles, tile_done, should_stop):
         """Refine the tiles in the shared pool of self.threads worker
         processes (workers.py); returns the tiles not done after a stop.
-        Their CPU, Embree CPU and rays are added to this renderer's."""
+        Their CPU, Embree CPU and rays are added to this renderer's, their
+        shafts (lower bounds) to full_visibility's counts."""
         scene = setup.scene
         setup_bytes = sum(a.nbytes for a in vars(scene).values() if isinstance(a, np.ndarray))
         setup_bytes += sum(a.nbytes for a in vars(setup.forest).values() if isinstance(a, np.ndarray))
@@ -336,10 +337,13 @@ class Renderer:
         def on_done(i, res, cpu, embree_cpu, rays):
             self.worker_cpu_seconds += cpu
             self.tracer.count_remote(rays, embree_cpu)
+            if full_visibility is not None:  # (the worker's copy counted the tile's shafts)
+                full_visibility.shafts_tested += int(res.timings.get("shafts_tested", 0))
+                full_visibility.shafts_empty += int(res.timings.get("shafts_empty", 0))
             tile_done(i, res)
 
-        return pool.run((setup.scene, setup.forest, visibility, self.offset_scale), tile_task, n_tiles,
-                        on_done, should_stop)
+        return pool.run((setup.scene, setup.forest, visibility, full_visibility, self.offset_scale), tile_task,
+                        n_tiles, on_done, should_stop)
 
     def _cancelled_result(self, t_start: float) -> RenderResult:
         """The result of a render cancelled before its first tile: every
@@ -507,11 +511,11 @@ class Renderer:
 
         worker_cpu0 = self.worker_cpu_seconds
         remaining = list(range(n_tiles))
-        in_workers = settings.processes and self.threads > 1 and full_visibility is None and n_tiles > 1
+        in_workers = settings.processes and self.threads > 1 and n_tiles > 1
         if in_workers:
             try:
-                remaining = self._run_in_workers(setup, visibility, tile_task, n_tiles, tile_done,
-                                                 should_stop)
+                remaining = self._run_in_workers(setup, visibility, full_visibility, tile_task, n_tiles,
+                                                 tile_done, should_stop)
             except _workers.WorkerError as exc:
                 remaining = getattr(exc, "unfinished", remaining)
                 in_workers = False

@@ -14,10 +14,11 @@ A pool of `size` workers lives as long as the Python that started it (the
 add-on's Blender session, a benchmark run) and is reused by every render:
 each worker is `python -m lightcuts_core.workers`, started with the parent's
 interpreter (sys.executable) and import path. A render sends every worker
-its light setup once (scene, light forest, visibility grid; the worker
-builds its own BVH), then tiles: a tile's shading points in, its CutResult
-out, as pickles over the worker's stdin and stdout; at the end the workers
-drop the set-up (an idle worker holds no scene). A reader thread per
+its light setup once (scene, light forest, visibility grid, the lower
+bounds' shaft BVH; the worker builds its own Embree BVH), then tiles: a
+tile's shading points in, its CutResult out, as pickles over the worker's
+stdin and stdout; at the end the workers drop the set-up (an idle worker
+holds no scene). A reader thread per
 worker waits on its stdout, so the render loop waits on one queue for the
 next finished tile and checks cancel in between.
 
@@ -221,7 +222,7 @@ class WorkerPool:
     def run(self, setup, tasks, n_tiles: int, on_done, should_stop) -> list:
         """Refine tiles 0..n_tiles-1 in the workers, in order of submission.
 
-        setup: (scene, forest, visibility, offset_scale), sent to every
+        setup: (scene, forest, visibility, full_visibility, offset_scale), sent to every
         worker first and dropped by them at the end (an idle worker holds
         no scene). tasks(i): the task of tile i (points, xy, settings).
         on_done(i, result, cpu_seconds, embree_cpu_seconds, rays): called in
@@ -325,7 +326,7 @@ atexit.register(close_shared_pool)
 
 def _serve(inp, out) -> None:
     """Answer the parent's messages until it says exit or closes the pipe:
-    ("setup", (scene, forest, visibility, offset_scale)), ("tile", i, (points,
+    ("setup", (scene, forest, visibility, full_visibility, offset_scale)), ("tile", i, (points,
     xy, settings)) -> ("done", i, CutResult, cpu s, Embree cpu s, rays) or
     ("error", i, traceback text), ("drop",): forget the set-up."""
     from .raytrace import Tracer
@@ -351,15 +352,22 @@ def _serve(inp, out) -> None:
                 state[0].close()
                 state = None
             if message[0] == "setup":
-                scene, forest, visibility, offset_scale = message[1]
-                state = (Tracer(scene.tri_vertices, threads=1), scene, forest, visibility, offset_scale)
+                scene, forest, visibility, full_visibility, offset_scale = message[1]
+                state = (Tracer(scene.tri_vertices, threads=1), scene, forest, visibility, full_visibility,
+                         offset_scale)
             continue
         _, i, (points, xy, settings) = message
         try:
             if state is None:
                 raise RuntimeError("a tile before any set-up")
-            tracer, scene, forest, visibility, offset_scale = state
-            result = shade_tile(points, xy, forest, scene, tracer, offset_scale, settings, visibility)
+            tracer, scene, forest, visibility, full_visibility, offset_scale = state
+            if full_visibility is not None:
+                shafts0 = (full_visibility.shafts_tested, full_visibility.shafts_empty)
+            result = shade_tile(points, xy, forest, scene, tracer, offset_scale, settings, visibility,
+                                full_visibility)
+            if full_visibility is not None:  # (this tile's shafts, not the copy's running counts)
+                result.timings["shafts_tested"] = full_visibility.shafts_tested - shafts0[0]
+                result.timings["shafts_empty"] = full_visibility.shafts_empty - shafts0[1]
         except Exception:
             reply(("error", i, traceback.format_exc()))
             continue

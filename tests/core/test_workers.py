@@ -20,6 +20,7 @@ MODES = {
     "reference": dict(reference=True),
     "visibility_grid": dict(visibility_grid=True),
     "indirect": dict(indirect=True, vpl_count=512),
+    "lower_bounds": dict(block_cuts=False, lower_bounds=True),
 }
 FIELDS = ("radiance", "alpha", "cut_size", "shadow_rays", "error_bound", "block_size")
 
@@ -54,6 +55,10 @@ def test_processes_give_the_image_of_threads_and_of_one_thread(scene, mode, tmp_
     assert procs.stats["tiles_done"] == procs.stats["tiles"] == 9
     _assert_same(procs, threads)
     _assert_same(procs, one)
+    for key in ("shadow_rays", "shafts_tested", "shafts_empty"):
+        assert procs.stats[key] == threads.stats[key] == one.stats[key], key
+    if mode == "lower_bounds":
+        assert procs.stats["shafts_empty"] > 0
 
 
 def test_work_in_the_workers_is_counted(scene):
@@ -138,9 +143,9 @@ def test_worker_answers_setup_and_tiles_and_reports_a_failing_tile(scene):
     bad_points = points.take(np.arange(3))
     bad_points.position = bad_points.position[:1]  # mismatched arrays: the tile raises
     inp = io.BytesIO()
-    for message in (("setup", (setup.scene, setup.forest, None, renderer.offset_scale)),
+    for message in (("setup", (setup.scene, setup.forest, None, None, renderer.offset_scale)),
                     ("tile", 0, (points, xy, settings)), ("tile", 1, (bad_points, xy[:3], settings)),
-                    ("setup", (setup.scene, setup.forest, None, renderer.offset_scale)),  # (a new tracer)
+                    ("setup", (setup.scene, setup.forest, None, None, renderer.offset_scale)),  # (a new tracer)
                     ("tile", 2, (points, xy, settings)), ("drop",), ("tile", 3, (points, xy, settings)),
                     ("exit",)):
         pickle.dump(message, inp)
