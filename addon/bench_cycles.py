@@ -32,7 +32,6 @@ image's checks that both see the same lights.
 from __future__ import annotations
 
 import argparse
-import importlib
 import math
 import os
 import tempfile
@@ -41,25 +40,10 @@ import time
 import bpy
 import numpy as np
 
-from .bench_gi import LUMINANCE, cycles_at_equal_error, mean_rel_err, rel_rmse
-from .cycles_reference import cycles_settings, read_rgb, write_rgb
+from .bench_gi import LUMINANCE, cycles_at_equal_error, mean_rel_err, rel_rmse, timed_engine_render
+from .cycles_reference import cycles_settings, diffuse_material, read_rgb, write_rgb
 
 ROOM = (8.0, 6.0, 3.0)
-
-
-def _material(name, colour):
-    mat = bpy.data.materials.new(name)
-    mat.use_nodes = True
-    nt = mat.node_tree
-    for node in list(nt.nodes):
-        if node.bl_idname != "ShaderNodeOutputMaterial":
-            nt.nodes.remove(node)
-    out = next(n for n in nt.nodes if n.bl_idname == "ShaderNodeOutputMaterial")
-    bsdf = nt.nodes.new("ShaderNodeBsdfDiffuse")
-    bsdf.inputs["Color"].default_value = (*colour, 1.0)
-    bsdf.inputs["Roughness"].default_value = 0.0  # Lambert
-    nt.links.new(bsdf.outputs[0], out.inputs["Surface"])
-    return mat
 
 
 def _box(scene, name, lo, hi, material, inward=False, bottom=True):
@@ -94,11 +78,11 @@ def build_room(n_lights: int, width: int, height: int, seed: int = 1):
     bg = next(n for n in world.node_tree.nodes if n.bl_idname == "ShaderNodeBackground")
     bg.inputs["Strength"].default_value = 0.0
     sx, sy, sz = ROOM
-    _box(scene, "Room", (0, 0, 0), (sx, sy, sz), _material("Walls", (0.75, 0.72, 0.68)), inward=True)
-    _box(scene, "Table", (2.5, 2.0, 0.0), (4.5, 3.2, 0.75), _material("Table", (0.55, 0.35, 0.2)), bottom=False)
-    _box(scene, "CabinetA", (0.3, 4.8, 0.0), (1.5, 5.7, 1.6), _material("CabinetA", (0.2, 0.3, 0.7)), bottom=False)
-    _box(scene, "CabinetB", (6.3, 0.4, 0.0), (7.6, 1.2, 1.2), _material("CabinetB", (0.7, 0.2, 0.15)), bottom=False)
-    _box(scene, "Partition", (5.2, 2.5, 0.0), (5.35, 5.9, 2.2), _material("Partition", (0.6, 0.6, 0.6)), bottom=False)
+    _box(scene, "Room", (0, 0, 0), (sx, sy, sz), diffuse_material("Walls", (0.75, 0.72, 0.68)), inward=True)
+    _box(scene, "Table", (2.5, 2.0, 0.0), (4.5, 3.2, 0.75), diffuse_material("Table", (0.55, 0.35, 0.2)), bottom=False)
+    _box(scene, "CabinetA", (0.3, 4.8, 0.0), (1.5, 5.7, 1.6), diffuse_material("CabinetA", (0.2, 0.3, 0.7)), bottom=False)
+    _box(scene, "CabinetB", (6.3, 0.4, 0.0), (7.6, 1.2, 1.2), diffuse_material("CabinetB", (0.7, 0.2, 0.15)), bottom=False)
+    _box(scene, "Partition", (5.2, 2.5, 0.0), (5.35, 5.9, 2.2), diffuse_material("Partition", (0.6, 0.6, 0.6)), bottom=False)
     cam = bpy.data.cameras.new("Camera")
     cam.lens_unit = "FOV"
     cam.angle = math.radians(70.0)
@@ -130,23 +114,14 @@ def build_room(n_lights: int, width: int, height: int, seed: int = 1):
 
 
 def render_lightcuts(scene, tmp, visibility_grid):
-    engine = importlib.import_module(__package__ + ".engine")
     scene.render.engine = "LIGHTCUTS"
     scene.lightcuts.use_visibility_grid = bool(visibility_grid)
     scene.view_settings.view_transform = "Standard"
     scene.render.image_settings.file_format = "OPEN_EXR"
     scene.render.image_settings.color_depth = "32"
     scene.render.filepath = os.path.join(tmp, "lightcuts.exr")
-    t0, c0 = time.perf_counter(), time.process_time()
-    bpy.ops.render.render(write_still=True)
-    elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
-    record = engine.LAST_RENDER
-    if record.get("error"):
-        raise RuntimeError(f"Lightcuts render failed: {record['error']}")
-    stats = dict(record["stats"])
-    stats["time_wall"] = elapsed
-    stats["time_cpu"] = cpu + float(stats.get("worker_cpu_seconds", 0.0))
-    return read_rgb(scene.render.filepath), stats, record["scene"]
+    img, stats, record = timed_engine_render(scene)
+    return img, stats, record["scene"]
 
 
 def render_exact(lc_scene):

@@ -135,7 +135,6 @@ def render_cycles(args, samples, seed, tmp):
 
 
 def render_lightcuts(args, use_indirect, tmp):
-    engine = importlib.import_module(__package__ + ".engine")
     scene = open_scene(args.blend, args.scale, args.diffuse)
     scene.render.engine = "LIGHTCUTS"
     scene.lightcuts.use_indirect = bool(use_indirect)
@@ -143,6 +142,17 @@ def render_lightcuts(args, use_indirect, tmp):
     scene.lightcuts.vpl_budget = int(args.vpl_budget)
     scene.lightcuts.use_visibility_grid = bool(args.visibility_grid)   # explicit: plain cuts by default
     scene.render.filepath = os.path.join(tmp, f"lightcuts_{'gi' if use_indirect else 'direct'}.exr")
+    img, stats, _ = timed_engine_render(scene)
+    stats["light_budget"] = int(scene.lightcuts.light_budget)
+    return img, stats
+
+
+def timed_engine_render(scene):
+    """bpy.ops.render.render(write_still=True) with the Lightcuts engine:
+    (RGB image, the render's stats plus time_wall and time_cpu, the engine's
+    LAST_RENDER record). time_cpu: Blender's process and the worker
+    processes (Cycles renders in Blender's process)."""
+    engine = importlib.import_module(__package__ + ".engine")
     t0, c0 = time.perf_counter(), time.process_time()
     bpy.ops.render.render(write_still=True)
     elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
@@ -151,10 +161,8 @@ def render_lightcuts(args, use_indirect, tmp):
         raise RuntimeError(f"Lightcuts render failed: {record['error']}")
     stats = dict(record["stats"])
     stats["time_wall"] = elapsed
-    # Blender's process and the worker processes (Cycles renders in Blender's process)
     stats["time_cpu"] = cpu + float(stats.get("worker_cpu_seconds", 0.0))
-    stats["light_budget"] = int(scene.lightcuts.light_budget)
-    return read_rgb(scene.render.filepath), stats
+    return read_rgb(scene.render.filepath), stats, record
 
 
 def converged_reference(args, tmp):

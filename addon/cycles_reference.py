@@ -1,11 +1,12 @@
-"""Cycles settings for comparisons against Lightcuts, and RGB EXR files.
+"""Cycles settings for comparisons against Lightcuts, a Lambert material
+both model alike, and RGB EXR files.
 
 The settings of shared/reference/MEASURED.md ("how to compare with Cycles
 fairly"): CPU, a fixed seed, no denoising, adaptive sampling, clamping or
 persistent data, and the Gaussian 0.01 px pixel filter, so each Cycles
 sample lands at the pixel centre like the Lightcuts engine's one sample per
-pixel. Shared by the GI benchmark (bench_gi.py) and the test references
-(tests/addon/matched_scenes.py, tests/data/make_cycles_refs.py).
+pixel. Shared by the benchmarks (bench_gi.py, bench_cycles.py) and the test
+references (tests/addon/matched_scenes.py, tests/data/make_cycles_refs.py).
 """
 
 from __future__ import annotations
@@ -50,6 +51,25 @@ def cycles_settings(scene, samples: int, seed: int = 1, threads: int = 2, diffus
     scene.render.image_settings.file_format = "OPEN_EXR"
     scene.render.image_settings.color_depth = "32"
     return scene
+
+
+def diffuse_material(name, colour):
+    """A new material of one Diffuse BSDF, roughness 0 (Lambert), colour
+    (r, g, b): both renderers model it alike (rho_d = colour)."""
+    import bpy
+    mat = bpy.data.materials.new(name)
+    mat.use_nodes = True
+    nt = mat.node_tree
+    for node in list(nt.nodes):
+        if node.bl_idname != "ShaderNodeOutputMaterial":
+            nt.nodes.remove(node)
+    out = next(n for n in nt.nodes if n.bl_idname == "ShaderNodeOutputMaterial")
+    diffuse = nt.nodes.new("ShaderNodeBsdfDiffuse")
+    diffuse.inputs["Color"].default_value = (*colour, 1.0)
+    diffuse.inputs["Roughness"].default_value = 0.0
+    nt.links.new(diffuse.outputs[0], out.inputs["Surface"])
+    mat.diffuse_color = (*colour, 1.0)
+    return mat
 
 
 def read_rgb(path) -> np.ndarray:

@@ -23,6 +23,7 @@ import bpy
 from mathutils import Vector
 
 from lightcuts_addon.cycles_reference import cycles_settings as _cycles_settings
+from lightcuts_addon.cycles_reference import diffuse_material as _diffuse_material
 
 KINDS = ("point", "spot", "area", "sun", "world")
 WIDTH, HEIGHT = 64, 48
@@ -30,22 +31,6 @@ WIDTH, HEIGHT = 64, 48
 FLOOR_COLOUR = (0.8, 0.8, 0.8)
 BOX_A_COLOUR = (0.8, 0.35, 0.2)
 BOX_B_COLOUR = (0.25, 0.45, 0.8)
-
-
-def _diffuse_material(name, colour):
-    mat = bpy.data.materials.new(name)
-    mat.use_nodes = True
-    nt = mat.node_tree
-    for node in list(nt.nodes):
-        if node.bl_idname != "ShaderNodeOutputMaterial":
-            nt.nodes.remove(node)
-    out = next(n for n in nt.nodes if n.bl_idname == "ShaderNodeOutputMaterial")
-    diffuse = nt.nodes.new("ShaderNodeBsdfDiffuse")
-    diffuse.inputs["Color"].default_value = (*colour, 1.0)
-    diffuse.inputs["Roughness"].default_value = 0.0
-    nt.links.new(diffuse.outputs[0], out.inputs["Surface"])
-    mat.diffuse_color = (*colour, 1.0)
-    return mat
 
 
 def _mesh_object(scene, name, verts, faces, material, location=(0, 0, 0), rotation_z=0.0):
