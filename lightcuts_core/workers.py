@@ -44,6 +44,7 @@ import traceback
 
 START_TIMEOUT = 120.0   # seconds for a new worker to import numpy, embreex and the core
 POLL_SECONDS = 0.1      # the render loop checks cancel at least this often
+CANCEL_GRACE = 1.0      # after Esc, seconds the tiles in flight may take before their workers are stopped
 TILES_PER_WORKER = 2    # in flight per worker: one running, one waiting in its pipe
 
 
@@ -157,6 +158,8 @@ class _Worker:
                 events.put((self.index, pickle.load(out)))
         except Exception:  # EOF: the worker exited or died
             events.put((self.index, ("died", None)))
+        finally:
+            out.close()
 
     def send(self, message) -> None:
         try:
@@ -170,16 +173,22 @@ class _Worker:
         return self.proc.poll() is None
 
     def close(self, timeout: float = 2.0) -> None:
-        try:
-            self.send(("exit",))
-            self.proc.stdin.close()
-        except (WorkerError, OSError, ValueError):
-            pass
+        """Ask the worker to exit; killed after `timeout` seconds (0: now)."""
+        if timeout > 0:
+            try:
+                self.send(("exit",))
+                self.proc.stdin.close()
+            except (WorkerError, OSError, ValueError):
+                pass
         try:
             self.proc.wait(timeout)
         except subprocess.TimeoutExpired:
             self.proc.kill()
             self.proc.wait()
+        try:
+            self.proc.stdin.close()
+        except OSError:
+            pass
 
 
 class WorkerPool:
@@ -214,9 +223,9 @@ class WorkerPool:
     def alive(self) -> bool:
         return all(w.alive() for w in self.workers)
 
-    def close(self) -> None:
+    def close(self, timeout: float = 2.0) -> None:
         for w in self.workers:
-            w.close()
+            w.close(timeout)
         self.workers = []
 
     def run(self, setup, tasks, n_tiles: int, on_done, should_stop) -> list:
@@ -228,9 +237,9 @@ class WorkerPool:
         on_done(i, result, cpu_seconds, embree_cpu_seconds, rays): called in
         this thread as tiles finish, with the worker's CPU, Embree CPU and
         rays since its last reply. should_stop(): polled after each finished
-        tile and every POLL_SECONDS; True stops submitting (Esc), running
-        tiles finish. Returns the tiles not done (those never submitted
-        after a stop). Raises WorkerError if a worker fails; the tiles not
+        tile and every POLL_SECONDS; True stops submitting (Esc), and the
+        tiles running then may finish within CANCEL_GRACE seconds, else
+        their workers are stopped. Returns the tiles not done after a stop. Raises WorkerError if a worker fails; the tiles not
         done are then in its `.unfinished`."""
         with self._busy:
             return self._run(setup, tasks, n_tiles, on_done, should_stop)
@@ -238,7 +247,7 @@ class WorkerPool:
     def _run(self, setup, tasks, n_tiles, on_done, should_stop):
         next_tile = 0
         done = set()
-        stopped = False
+        stopped, stop_time = False, 0.0
         try:
             for w in self.workers:
                 w.send(("setup", setup))
@@ -255,10 +264,17 @@ class WorkerPool:
                             next_tile += 1
                 if not any(w.in_flight for w in self.workers):
                     break
+                if stopped and time.monotonic() > stop_time + CANCEL_GRACE:
+                    # Esc: the tiles still running are given up and their
+                    # workers stopped (a thread could not be); the next
+                    # render starts new ones.
+                    _discard(self, timeout=0)
+                    return [i for i in range(n_tiles) if i not in done]
                 try:
                     index, message = self.events.get(timeout=POLL_SECONDS)
                 except queue.Empty:
-                    stopped = stopped or should_stop()
+                    if not stopped and should_stop():
+                        stopped, stop_time = True, time.monotonic()
                     continue
                 w = self.workers[index]
                 if message[0] == "done":
@@ -267,7 +283,8 @@ class WorkerPool:
                     done.add(i)
                     on_done(i, result, cpu - w.cpu_seen, embree - w.embree_seen, rays - w.rays_seen)
                     w.cpu_seen, w.embree_seen, w.rays_seen = cpu, embree, rays
-                    stopped = stopped or should_stop()
+                    if not stopped and should_stop():
+                        stopped, stop_time = True, time.monotonic()
                 elif message[0] == "error":
                     _, i, text = message
                     w.in_flight.discard(i)
@@ -302,10 +319,11 @@ def shared_pool(size: int) -> WorkerPool:
         return _POOL
 
 
-def _discard(pool: WorkerPool) -> None:
-    """Close a pool that failed (the next render starts a new one)."""
+def _discard(pool: WorkerPool, timeout: float = 2.0) -> None:
+    """Close a pool that failed or was stopped (the next render starts a
+    new one); timeout 0: kill its workers now."""
     global _POOL
-    pool.close()
+    pool.close(timeout)
     with _POOL_LOCK:
         if _POOL is pool:
             _POOL = None

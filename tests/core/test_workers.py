@@ -266,3 +266,23 @@ def test_a_render_reports_the_cpu_its_workers_spent(scene, monkeypatch):
     bench_extensions.run(["room"], 160, 96, 64, 0.02, out=buf, modes=["block cuts"])
     cpu = float(buf.getvalue().split("| cpu")[1].split("s (")[0])
     assert cpu > 0
+
+
+def test_esc_stops_a_long_tile_by_stopping_its_workers():
+    """A tile far longer than the cancel grace: Esc gives it up and stops
+    the workers (a thread could not be stopped), so the render returns at
+    once; the next render starts new workers and is complete."""
+    import time
+    scene = testscenes.room_with_point_lights(20000, 128, 64)
+    renderer = Renderer(scene, threads=2)
+    # error 0 and every light in the cut: each 64x64 tile traces 4,096 x
+    # 20,000 shadow rays (more than a minute here)
+    slow = RenderSettings(threads=2, tile_size=64, error=0.0, max_cut=100000, visibility_grid=False,
+                          block_cuts=False)
+    t0 = time.perf_counter()
+    stopped = renderer.render(slow, cancel=lambda: True)
+    elapsed = time.perf_counter() - t0
+    assert stopped.cancelled and stopped.stats["tiles_done"] == 0
+    assert elapsed < 10 * workers.CANCEL_GRACE + 5, elapsed
+    full = renderer.render(_settings("block_cuts", threads=2, tile_size=32))
+    assert full.stats["workers"] == "2 processes" and full.stats["tiles_done"] == full.stats["tiles"] == 8
