@@ -21,6 +21,7 @@ MODES = {
     "visibility_grid": dict(visibility_grid=True),
     "indirect": dict(indirect=True, vpl_count=512),
     "lower_bounds": dict(block_cuts=False, lower_bounds=True),
+    "spp_4_gaussian": dict(spp=4, filter="gaussian", filter_width=1.5),
 }
 FIELDS = ("radiance", "alpha", "cut_size", "shadow_rays", "error_bound", "block_size")
 
