@@ -165,6 +165,8 @@ class _Worker:
         try:
             pickle.dump(message, self.proc.stdin, protocol=pickle.HIGHEST_PROTOCOL)
             self.proc.stdin.flush()
+        except (pickle.PicklingError, TypeError, AttributeError) as exc:
+            raise WorkerError(f"the {message[0]} cannot be sent to a worker process: {exc}") from exc
         except (OSError, ValueError) as exc:
             raise WorkerError(f"worker process {self.index} does not take tasks "
                               f"(exit code {self.proc.poll()})") from exc

@@ -287,3 +287,18 @@ def test_esc_stops_a_long_tile_by_stopping_its_workers():
     assert elapsed < 10 * workers.CANCEL_GRACE + 5, elapsed
     full = renderer.render(_settings("block_cuts", threads=2, tile_size=32))
     assert full.stats["workers"] == "2 processes" and full.stats["tiles_done"] == full.stats["tiles"] == 8
+
+
+def test_a_set_up_that_cannot_be_pickled_leaves_the_render_to_threads():
+    """Something in the scene that cannot go to a worker (here a function
+    attached to it): a warning, the render in threads, the right image."""
+    scene = testscenes.room_with_point_lights(400, 48, 36)
+    expected = Renderer(scene, threads=1).render(_settings("block_cuts", threads=1))
+    scene.note = lambda: None  # (pickle cannot send a lambda)
+    result = Renderer(scene, threads=2).render(_settings("block_cuts", threads=2))
+    assert result.stats["workers"] == "2 threads"
+    assert len(result.warnings) == 1 and "cannot be sent" in result.warnings[0]
+    _assert_same(result, expected)
+    again = Renderer(testscenes.room_with_point_lights(400, 48, 36), threads=2).render(
+        _settings("block_cuts", threads=2))
+    assert again.stats["workers"] == "2 processes"
