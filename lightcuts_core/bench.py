@@ -26,7 +26,7 @@ time Embree spends on its rays. Two measures of the last:
 - CPU / Embree CPU: the CPU time over the whole render (camera rays,
   tiles, everything, all threads: time.process_time of this process, plus
   every second the worker processes report, their start-up and BVH builds
-  included: Renderer.worker_cpu_seconds) against the CPU time inside
+  included: stats["worker_cpu_seconds"]) against the CPU time inside
   Embree's calls (camera and shadow rays, in this process and the workers:
   Tracer.cpu_seconds). Waits count on neither side, and the whole render
   counts, so this is the stricter one; it is the one checked.
@@ -81,12 +81,11 @@ def run(sizes, width, height, ref_pixels, error, max_cut, threads, block_cuts=No
         t_lcs, t_refs, works, embrees, cpus, embree_cpus = [], [], [], [], [], []
         for _ in range(max(repeat, 1)):
             t0, c0, e0 = time.perf_counter(), time.process_time(), renderer.tracer.cpu_seconds
-            w0 = renderer.worker_cpu_seconds
             lc = renderer.render(RenderSettings(error=error, max_cut=max_cut, threads=threads,
                                                 block_cuts=block_cuts, visibility_grid=False,
                                                 processes=processes))
             t_lcs.append(time.perf_counter() - t0)
-            cpus.append(time.process_time() - c0 + renderer.worker_cpu_seconds - w0)
+            cpus.append(time.process_time() - c0 + lc.stats["worker_cpu_seconds"])
             embree_cpus.append(renderer.tracer.cpu_seconds - e0)
             s = lc.stats
             works.append(s["time_cut_selection"] + s["time_shading"] + s["time_shadow_rays"])

@@ -328,10 +328,8 @@ class Renderer:
         processes (workers.py); returns the tiles not done after a stop.
         Their CPU, Embree CPU and rays are added to this renderer's, their
         shafts (lower bounds) to full_visibility's counts."""
-        scene = setup.scene
-        setup_bytes = sum(a.nbytes for a in vars(scene).values() if isinstance(a, np.ndarray))
-        setup_bytes += sum(a.nbytes for a in vars(setup.forest).values() if isinstance(a, np.ndarray))
-        _workers.check_memory(self.threads, setup_bytes, scene.tri_vertices.shape[0])
+        worker_setup = (setup.scene, setup.forest, visibility, full_visibility, self.offset_scale)
+        _workers.check_memory(self.threads, worker_setup)
         pool = _workers.shared_pool(self.threads)
 
         def on_done(i, res, cpu, embree_cpu, rays):
@@ -342,8 +340,7 @@ class Renderer:
                 full_visibility.shafts_empty += int(res.timings.get("shafts_empty", 0))
             tile_done(i, res)
 
-        return pool.run((setup.scene, setup.forest, visibility, full_visibility, self.offset_scale), tile_task,
-                        n_tiles, on_done, should_stop)
+        return pool.run(worker_setup, tile_task, n_tiles, on_done, should_stop)
 
     def _cancelled_result(self, t_start: float) -> RenderResult:
         """The result of a render cancelled before its first tile: every

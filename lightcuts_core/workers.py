@@ -5,10 +5,11 @@ Why processes: a tile's cut selection and shading are many numpy calls on
 arrays of 10^3-10^5 elements, and numpy lets go of Python's lock (GIL) in
 each one. Two threads then hand the lock to each other at almost every call,
 which on these machines costs more than the call: a numpy loop of 4,096
-floats took 3.6x the CPU in two threads as in one, one of 65,536 floats
-1.2x, each of two threads ran no faster than one alone, and two processes
-took exactly one's CPU each (README "Performance"). Only Embree's calls, which
-hold no lock, ran in parallel in threads.
+floats took 2.4-3.6x the CPU in two threads as in one and two threads
+together were slower than one alone, one of 16,384 floats 1.3x, while two
+processes took one's CPU each (bench_workers --numpy-loops, README
+"Performance"). Only Embree's calls, which hold no lock, ran in parallel
+in threads.
 
 A pool of `size` workers lives as long as the Python that started it (the
 add-on's Blender session, a benchmark run) and is reused by every render:
@@ -26,8 +27,11 @@ Each reply also carries the worker's CPU seconds so far (time.process_time:
 its start-up, imports and BVH builds included), its CPU seconds inside Embree
 and its rays, so a render's statistics count the work done in the workers.
 
-A worker that cannot start, or dies, raises WorkerError; the render then
-finishes its remaining tiles in threads and says so in its warnings.
+A worker that cannot start or dies, a set-up or tile that cannot be
+pickled, or workers whose copies of the scene would not fit in memory
+(check_memory) raise WorkerError; the render then finishes its remaining
+tiles in threads and says so in its warnings. After Esc, tiles still
+running CANCEL_GRACE seconds later are given up and their workers killed.
 """
 
 from __future__ import annotations
@@ -76,11 +80,14 @@ def available_memory() -> int | None:
         return None
 
 
-def check_memory(size: int, setup_bytes: int, n_triangles: int) -> None:
-    """WorkerError when `size` workers, each with its copy of a set-up of
-    setup_bytes and a BVH of n_triangles, would take more than MEMORY_SHARE
-    of the available memory (threads share one copy instead)."""
-    need = size * (WORKER_BASE_BYTES + setup_bytes + BVH_BYTES_PER_TRIANGLE * n_triangles)
+def check_memory(size: int, setup) -> None:
+    """WorkerError when `size` workers, each with its copy of `setup` (as
+    WorkerPool.run takes it) and a BVH of its triangles, would take more
+    than MEMORY_SHARE of the available memory (threads share one copy)."""
+    copy = sum(a.nbytes for part in setup if part is not None and hasattr(part, "__dict__")
+               for a in vars(part).values() if hasattr(a, "nbytes"))
+    n_triangles = setup[0].tri_vertices.shape[0]
+    need = size * (WORKER_BASE_BYTES + copy + BVH_BYTES_PER_TRIANGLE * n_triangles)
     free = available_memory()
     if free is not None and need > MEMORY_SHARE * free:
         raise WorkerError(f"{size} worker processes would need about {need / 2**30:.1f} GiB for their copies "

@@ -112,7 +112,10 @@ def test_bench_prints_both_ratios_and_checks_the_cpu_one():
     assert "plain (a cut per pixel)" in buf.getvalue()
 
 
-def test_tile_arrays_pass_to_the_next_tile_of_the_thread_only_when_released():
+def test_tile_arrays_pass_to_the_next_tile_of_the_thread_only_when_released(monkeypatch):
+    import threading
+    # (no spares left by tiles that earlier tests shaded in this thread)
+    monkeypatch.setattr(blockcuts, "_spare", threading.local())
     first = _Pool(1000)
     first.append(np.ones((10, 3), np.float32))
     buffer = first.data

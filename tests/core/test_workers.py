@@ -237,10 +237,12 @@ def test_workers_that_would_not_fit_in_memory_leave_the_render_to_threads(scene,
     """Each worker holds a copy of the scene and its own BVH: when the
     workers would take more than half of the available memory, the render
     uses threads (one copy) and says why."""
-    workers.check_memory(2, 10 << 20, 100_000)  # a small scene fits this machine
+    renderer = Renderer(scene, threads=2)
+    setup = (scene, renderer.forest, None, None, renderer.offset_scale)
+    workers.check_memory(2, setup)  # a small scene fits this machine
     monkeypatch.setattr(workers, "available_memory", lambda: 200 << 20)
     with pytest.raises(workers.WorkerError, match="GiB"):
-        workers.check_memory(2, 0, 0)  # 2 x 150 MiB > half of 200 MiB
+        workers.check_memory(2, setup)  # 2 x 150 MiB > half of 200 MiB
     result = Renderer(scene, threads=2).render(_settings("block_cuts", threads=2))
     assert result.stats["workers"] == "2 threads"
     assert len(result.warnings) == 1 and "would need about" in result.warnings[0]
