@@ -18,6 +18,7 @@ from .raytrace import Tracer, default_threads
 from .scene import Scene, face_normals
 from .shading import ShadingPoints, luminance
 from .shadow import shadow_offset
+from .surface import SurfaceHit, evaluate_surface
 from .timing import PhaseTimer, merge_timings
 from . import workers as _workers
 
@@ -157,6 +158,14 @@ class RenderResult:
 
 def shading_points(scene: Scene, tri_normal_geo: np.ndarray, origin, direction, hits) -> tuple:
     """ShadingPoints for the rays that hit. Returns (hit index (P,), points)."""
+    hit, points, _ = surface_points(scene, tri_normal_geo, origin, direction, hits)
+    return hit, points
+
+
+def surface_points(scene: Scene, tri_normal_geo: np.ndarray, origin, direction, hits) -> tuple:
+    """ShadingPoints for the rays that hit, their materials evaluated at the
+    hits (surface.evaluate_surface). Returns (hit index (P,), points,
+    SurfaceSample of the hits)."""
     hit = np.flatnonzero(hits.tri >= 0)
     tri = hits.tri[hit]
     d = direction[hit]
@@ -166,21 +175,25 @@ def shading_points(scene: Scene, tri_normal_geo: np.ndarray, origin, direction, 
     shading_n = (1 - u - v) * n[:, 0] + u * n[:, 1] + v * n[:, 2]
     shading_n /= np.maximum(np.linalg.norm(shading_n, axis=1, keepdims=True), 1e-30)
     geo_n = tri_normal_geo[tri]
+    surface = evaluate_surface(scene, SurfaceHit(
+        tri=tri, u=hits.u[hit], v=hits.v[hit], position=np.ascontiguousarray(position, np.float32),
+        direction=np.ascontiguousarray(d, np.float32), normal=np.ascontiguousarray(shading_n, np.float32),
+        geo_normal=geo_n))
+    shading_n = surface.normal
     wo = -d
     # Both sides shade (as Cycles' Diffuse BSDF): face the normals to the viewer.
     geo_n = np.where(((geo_n * wo).sum(1) < 0)[:, None], -geo_n, geo_n)
     shading_n = np.where(((shading_n * geo_n).sum(1) < 0)[:, None], -shading_n, shading_n)
-    mat = scene.tri_material[tri]
     points = ShadingPoints(
         position=np.ascontiguousarray(position, np.float32),
         normal=np.ascontiguousarray(shading_n, np.float32),
         geo_normal=np.ascontiguousarray(geo_n, np.float32),
         wo=np.ascontiguousarray(wo, np.float32),
-        diffuse=scene.mat_diffuse[mat],
-        specular=scene.mat_specular[mat],
-        exponent=scene.mat_exponent[mat],
+        diffuse=surface.diffuse,
+        specular=surface.specular,
+        exponent=surface.exponent,
     )
-    return hit, points
+    return hit, points, surface
 
 
 MIN_AUTO_VPLS = 4096
@@ -403,7 +416,7 @@ class Renderer:
             hits = self.tracer.intersect(origin, direction)
             hits.t[hits.t > scene.clip_end] = np.inf
             hits.tri[~np.isfinite(hits.t)] = -1
-            hit, points = shading_points(scene, self.tri_normal_geo, origin, direction, hits)
+            hit, points, _surface = surface_points(scene, self.tri_normal_geo, origin, direction, hits)
         if setup.vpls is not None and len(setup.vpls) and setup.clamped_energy is None and hit.size:
             with timer("vpl_generation"):
                 setup.clamped_energy = self._clamped_energy(setup, points)

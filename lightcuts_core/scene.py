@@ -56,6 +56,14 @@ _SCALAR_FIELDS = {
 }
 # Scalars added within version 1: files written before them load with these.
 _OPTIONAL_SCALARS = {"n_vpl": 0, "vpl_clamp": 0.0}
+# Per-material arrays added within version 1 (lightcuts_core/surface.py):
+# name -> (dtype, shape pattern, value of every row when absent).
+_OPTIONAL_MATERIAL_ARRAYS = {
+    "mat_alpha": (np.float32, ("M",), 1.0),
+    "mat_emission": (np.float32, ("M", 3), 0.0),
+    "mat_transmission": (np.float32, ("M", 3), 0.0),
+    "mat_ior": (np.float32, ("M",), 1.5),
+}
 
 
 def _empty(*shape):
@@ -99,6 +107,13 @@ class Scene:
     # (instant_radiosity.py, shading.eval_mg).
     n_vpl: int = 0
     vpl_clamp: float = 0.0
+    # Surface terms beyond the diffuse + Phong model (surface.py), one row per
+    # material; None = the default for every material (alpha 1, no emission,
+    # no transmission, IOR 1.5).
+    mat_alpha: np.ndarray | None = None         # (M,) coverage in [0, 1]
+    mat_emission: np.ndarray | None = None      # (M,3) emitted radiance seen by rays
+    mat_transmission: np.ndarray | None = None  # (M,3) delta refraction weight
+    mat_ior: np.ndarray | None = None           # (M,) index of refraction >= 1
 
     # -- convenience -------------------------------------------------------
     @property
@@ -165,6 +180,26 @@ class Scene:
                 bad = np.argwhere(~np.isfinite(arr))[0]
                 raise SceneError(f"{name}: non-finite value (NaN or inf) at index {tuple(int(i) for i in bad)}")
             setattr(self, name, arr)
+        m = self.mat_diffuse.shape[0]
+        for name, (dtype, pattern, fill) in _OPTIONAL_MATERIAL_ARRAYS.items():
+            value = getattr(self, name)
+            shape = tuple(m if p == "M" else p for p in pattern)
+            if value is None:
+                setattr(self, name, np.full(shape, fill, dtype))
+                continue
+            try:
+                arr = np.ascontiguousarray(np.asarray(value), dtype=dtype)
+            except (TypeError, ValueError) as exc:
+                raise SceneError(f"{name}: cannot be read as {np.dtype(dtype).name}: {exc}") from None
+            if arr.shape != shape:
+                raise SceneError(f"{name}: expected shape {shape} (one row per material), got {arr.shape}")
+            if not np.all(np.isfinite(arr)):
+                raise SceneError(f"{name}: non-finite value (NaN or inf)")
+            setattr(self, name, arr)
+        if np.any((self.mat_alpha < 0) | (self.mat_alpha > 1)):
+            raise SceneError("mat_alpha: must lie in [0, 1]")
+        if np.any(self.mat_ior < 1):
+            raise SceneError("mat_ior: an index of refraction must be >= 1")
         optional = {name: type(default) for name, default in _OPTIONAL_SCALARS.items()}
         for name, kind in {**_SCALAR_FIELDS, **optional}.items():
             value = getattr(self, name)
@@ -190,7 +225,8 @@ class Scene:
             raise SceneError("mat_diffuse: the scene has no materials")
         if self.tri_material.min() < 0 or self.tri_material.max() >= m:
             raise SceneError(f"tri_material: indices must lie in [0, {m})")
-        for name in ("mat_diffuse", "mat_specular", "mat_exponent", "omni_intensity",
+        for name in ("mat_diffuse", "mat_specular", "mat_exponent", "mat_emission", "mat_transmission",
+                     "omni_intensity",
                      "oriented_intensity", "directional_irradiance", "world_color"):
             if np.any(getattr(self, name) < 0):
                 raise SceneError(f"{name}: negative values are not allowed")
@@ -250,7 +286,7 @@ def face_normals(tri_vertices: np.ndarray) -> np.ndarray:
 def save_scene(path: str | os.PathLike, scene: Scene) -> None:
     """Write a validated scene as a versioned, compressed .npz."""
     scene.validate()
-    data = {name: getattr(scene, name) for name in _ARRAY_FIELDS}
+    data = {name: getattr(scene, name) for name in list(_ARRAY_FIELDS) + list(_OPTIONAL_MATERIAL_ARRAYS)}
     for name in list(_SCALAR_FIELDS) + list(_OPTIONAL_SCALARS):
         data[name] = np.asarray(getattr(scene, name))
     data["mat_names"] = np.asarray(list(scene.mat_names) or [""] * 0, dtype=str)
@@ -283,6 +319,9 @@ def load_scene(path: str | os.PathLike) -> Scene:
             kwargs[name] = npz[name]
         for name, default in _OPTIONAL_SCALARS.items():
             kwargs[name] = npz[name].item() if name in npz.files else default
+        for name in _OPTIONAL_MATERIAL_ARRAYS:
+            if name in npz.files:
+                kwargs[name] = npz[name]
         kwargs["mat_names"] = tuple(str(s) for s in npz["mat_names"]) if "mat_names" in npz.files else ()
     for name in _SCALAR_FIELDS:
         kwargs[name] = kwargs[name].item()

@@ -238,3 +238,45 @@ def test_npy_file_is_not_a_scene(tmp_path):
     with pytest.raises(SceneError) as info:
         load_scene(path)
     assert "array.npy" in str(info.value)
+
+
+def test_surface_arrays_default_per_material():
+    """Scenes that give no alpha / emission / transmission / IOR get the
+    defaults for every material (surface.py): opaque, dark, no glass."""
+    scene = _scene().validate()
+    m = scene.mat_diffuse.shape[0]
+    assert scene.mat_alpha.shape == (m,) and np.all(scene.mat_alpha == 1)
+    assert scene.mat_emission.shape == (m, 3) and not scene.mat_emission.any()
+    assert scene.mat_transmission.shape == (m, 3) and not scene.mat_transmission.any()
+    assert np.all(scene.mat_ior == np.float32(1.5))
+
+
+def test_surface_arrays_round_trip_and_old_files(tmp_path):
+    scene = _scene()
+    m = scene.mat_diffuse.shape[0]
+    scene.mat_alpha = np.linspace(0, 1, m)
+    scene.mat_emission = np.full((m, 3), 2.5)
+    scene.mat_ior = np.full(m, 1.33)
+    save_scene(tmp_path / "s.npz", scene)
+    back = load_scene(tmp_path / "s.npz")
+    np.testing.assert_array_equal(back.mat_alpha, np.linspace(0, 1, m).astype(np.float32))
+    np.testing.assert_array_equal(back.mat_emission, np.full((m, 3), 2.5, np.float32))
+    np.testing.assert_array_equal(back.mat_ior, np.full(m, 1.33, np.float32))
+    # A file written before these fields existed loads with the defaults.
+    _npz_of(_scene(), tmp_path / "old.npz", mat_alpha=None, mat_emission=None, mat_transmission=None,
+            mat_ior=None)
+    old = load_scene(tmp_path / "old.npz")
+    assert np.all(old.mat_alpha == 1) and not old.mat_emission.any()
+
+
+@pytest.mark.parametrize("field, value, words", [
+    ("mat_alpha", 1.5, "[0, 1]"), ("mat_ior", 0.5, ">= 1"), ("mat_emission", -1.0, "negative"),
+    ("mat_transmission", np.nan, "non-finite")])
+def test_surface_arrays_checked(field, value, words):
+    scene = _scene()
+    m = scene.mat_diffuse.shape[0]
+    shape = (m, 3) if field in ("mat_emission", "mat_transmission") else (m,)
+    setattr(scene, field, np.full(shape, value))
+    with pytest.raises(SceneError, match=field) as info:
+        scene.validate()
+    assert words in str(info.value)

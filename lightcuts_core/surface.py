@@ -1,0 +1,94 @@
+"""What a surface is at a ray hit: Blender's shader closures reduced, point by
+point, to the terms the renderer works with.
+
+This module is the one place where a hit point's material is evaluated. Every
+consumer asks it: the camera rays' shading points (render.py), the specular
+path continuation (mirrors, glass, alpha), the emission seen by camera and
+specular rays, and the particles of the VPL tracing (instant_radiosity.py).
+
+Per hit point (``SurfaceSample``, structure of arrays, P points):
+
+- ``diffuse (P,3)``: rho_d, the Lambertian lobe that Lightcuts shades.
+- ``specular (P,3)``, ``exponent (P,)``: rho_s and n of the normalised
+  Phong lobe that Lightcuts shades (docs/ARCHITECTURE.md, "Materials").
+- ``normal (P,3)``: the unit shading normal after normal and bump maps
+  (not yet faced towards the viewer; render.py does that).
+- ``alpha (P,)`` in [0, 1]: coverage. The surface contributes ``alpha`` of
+  its shading; ``1 - alpha`` of the ray goes on straight through.
+- ``emission (P,3)``: emitted radiance (W m^-2 sr^-1), seen by camera and
+  specular rays (the same surfaces light the scene as oriented lights,
+  addon/export/emission.py).
+- ``mirror (P,3)``: weight of a delta (perfect-mirror) reflection that the
+  renderer continues as a ray instead of shading it with point lights.
+- ``transmission (P,3)``: weight of a delta refraction, ``ior (P,)`` its
+  index of refraction (outside / inside = 1 / ior, Cycles' convention).
+
+Materials without a node program are constants per material (the Scene's
+``mat_*`` arrays); a material with a node program (``Scene.surfaces``) is
+evaluated per point from the hit's attributes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+
+@dataclasses.dataclass
+class SurfaceHit:
+    """P ray hits to evaluate materials at (float32 unless said).
+
+    tri       (P,)   int64 triangle index.
+    u, v      (P,)   barycentric coordinates of the hit (Embree's: the hit is
+                     (1-u-v) p0 + u p1 + v p2).
+    position  (P,3)  world-space hit point.
+    direction (P,3)  unit direction of the incoming ray (towards the surface).
+    normal    (P,3)  interpolated (smooth) shading normal, unit, unflipped.
+    geo_normal (P,3) unit geometric (face) normal, unflipped.
+    """
+
+    tri: np.ndarray
+    u: np.ndarray
+    v: np.ndarray
+    position: np.ndarray
+    direction: np.ndarray
+    normal: np.ndarray
+    geo_normal: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.tri.shape[0])
+
+
+@dataclasses.dataclass
+class SurfaceSample:
+    """The material at P hit points; see the module docstring for each field."""
+
+    diffuse: np.ndarray
+    specular: np.ndarray
+    exponent: np.ndarray
+    normal: np.ndarray
+    alpha: np.ndarray
+    emission: np.ndarray
+    mirror: np.ndarray
+    transmission: np.ndarray
+    ior: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.alpha.shape[0])
+
+
+def evaluate_surface(scene, hit: SurfaceHit) -> SurfaceSample:
+    """The SurfaceSample of ``scene``'s materials at ``hit``."""
+    mat = scene.tri_material[hit.tri]
+    return SurfaceSample(
+        diffuse=np.take(scene.mat_diffuse, mat, axis=0),
+        specular=np.take(scene.mat_specular, mat, axis=0),
+        exponent=np.take(scene.mat_exponent, mat),
+        normal=hit.normal,
+        alpha=np.take(scene.mat_alpha, mat),
+        emission=np.take(scene.mat_emission, mat, axis=0),
+        mirror=np.zeros((len(hit), 3), np.float32),
+        transmission=np.take(scene.mat_transmission, mat, axis=0),
+        ior=np.take(scene.mat_ior, mat),
+    )
