@@ -94,7 +94,9 @@ def export_camera(scene, width: int, height: int, camera_object=None) -> tuple[d
         out["camera_type"] = "ORTHO"
         out["camera_ortho_scale"] = float(cam.ortho_scale) * ratio
     else:
-        warnings.append(f"Camera '{ob.name}': panoramic cameras are not supported; rendering as perspective")
+        kind = getattr(cam, "panorama_type", "") or cam.type
+        warnings.append(f"Camera '{ob.name}': panoramic cameras ({kind}) are not supported; rendering as "
+                        "perspective")
         out["camera_type"] = "PERSP"
         out["camera_fov"] = 2.0 * math.atan(0.5 * sensor / cam.lens * ratio)
     if out["camera_type"] == "PERSP" and not (0.0 < out["camera_fov"] < math.pi - 1e-6):

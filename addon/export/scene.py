@@ -13,6 +13,7 @@ from .camera import export_camera, render_resolution
 from .emission import export_emission
 from .materials import MaterialTable
 from .mesh import GEOMETRY_TYPES, export_meshes
+from .unsupported import unsupported_settings
 
 LIGHT_GROUPS = {
     "omni": ("omni_position", "omni_intensity", "omni_spot_axis", "omni_spot_cos_half",
@@ -86,6 +87,7 @@ def _export_scene(depsgraph, settings, width, height, warnings) -> ExportResult:
     t0 = time.perf_counter()
     camera_fields, cam_warnings = export_camera(scene, width, height)
     warnings += cam_warnings
+    warnings += unsupported_settings(depsgraph, settings)
 
     t1 = time.perf_counter()
     materials = MaterialTable()

@@ -1,0 +1,238 @@
+"""Blender settings that are set and that Lightcuts does not honour: one
+warning each, naming the object, light, material, collection, view layer or
+setting (nothing is dropped silently).
+
+``unsupported_settings(depsgraph, settings) -> list[str]`` is called by
+``export_scene``; its warnings appear in Blender's report and in
+``lightcuts-render``'s output. Each check compares a setting with the value
+for which Lightcuts and Cycles render the same image; only settings that
+change a Cycles render are named:
+
+- render: motion blur; depth of field of the active camera.
+- view layer: light groups, and Blender passes switched on that the engine
+  does not produce (the passes it writes are listed in ``passes.py``);
+  collections set to Holdout or Indirect Only.
+- objects: Holdout, Shadow Catcher, light linking (receiver collection) and
+  shadow linking (blocker collection), light group membership, Ray
+  Visibility (Camera, Shadow and Glossy / Transmission off; Diffuse off with
+  indirect light on, as diffuse rays exist only then), hair particle
+  systems; lights: Ray Visibility Camera on (Lightcuts never draws a light
+  seen by the camera), Diffuse or Glossy off (they still light those
+  surfaces).
+- materials: a Volume or Displacement input connected on the Material
+  Output; the world: a Volume input connected, a light group.
+
+Object types that are not exported at all (volumes, point clouds, the new
+hair curves) are named by the mesh export; panoramic cameras by the camera
+export; light-specific limits (spread, square spots, shadows off) by the
+light export.
+"""
+
+from __future__ import annotations
+
+# Blender passes (view_layer attribute -> pass name) that Lightcuts does not
+# produce; a pass it produces is removed from this table when it lands.
+UNSUPPORTED_PASSES = (
+    ("use_pass_z", "Z"),
+    ("use_pass_mist", "Mist"),
+    ("use_pass_normal", "Normal"),
+    ("use_pass_position", "Position"),
+    ("use_pass_vector", "Vector"),
+    ("use_pass_uv", "UV"),
+    ("use_pass_object_index", "Object Index"),
+    ("use_pass_material_index", "Material Index"),
+    ("use_pass_diffuse_direct", "Diffuse Direct"),
+    ("use_pass_diffuse_indirect", "Diffuse Indirect"),
+    ("use_pass_diffuse_color", "Diffuse Color"),
+    ("use_pass_glossy_direct", "Glossy Direct"),
+    ("use_pass_glossy_indirect", "Glossy Indirect"),
+    ("use_pass_glossy_color", "Glossy Color"),
+    ("use_pass_transmission_direct", "Transmission Direct"),
+    ("use_pass_transmission_indirect", "Transmission Indirect"),
+    ("use_pass_transmission_color", "Transmission Color"),
+    ("use_pass_subsurface_direct", "Subsurface Direct"),
+    ("use_pass_subsurface_indirect", "Subsurface Indirect"),
+    ("use_pass_subsurface_color", "Subsurface Color"),
+    ("use_pass_emit", "Emission"),
+    ("use_pass_environment", "Environment"),
+    ("use_pass_ambient_occlusion", "Ambient Occlusion"),
+    ("use_pass_shadow", "Shadow"),
+    ("use_pass_cryptomatte_object", "Cryptomatte Object"),
+    ("use_pass_cryptomatte_material", "Cryptomatte Material"),
+    ("use_pass_cryptomatte_asset", "Cryptomatte Asset"),
+)
+# view_layer.cycles attribute -> pass name
+UNSUPPORTED_CYCLES_PASSES = (
+    ("denoising_store_passes", "Denoising Data"),
+    ("use_pass_shadow_catcher", "Shadow Catcher"),
+    ("use_pass_volume_direct", "Volume Direct"),
+    ("use_pass_volume_indirect", "Volume Indirect"),
+)
+
+# Object Ray Visibility flags whose "off" Lightcuts does not honour, with what
+# happens instead. Diffuse only matters with indirect light (see below).
+_GEOMETRY_VISIBILITY = (
+    ("visible_camera", "Camera", "the camera sees it"),
+    ("visible_shadow", "Shadow", "it casts shadows"),
+    ("visible_glossy", "Glossy", "reflections see it"),
+    ("visible_transmission", "Transmission", "refractions see it"),
+)
+_LIGHT_VISIBILITY = (
+    ("visible_diffuse", "Diffuse", "it still lights diffuse surfaces"),
+    ("visible_glossy", "Glossy", "it still makes glossy highlights"),
+)
+
+
+def _linked(node_tree, socket_name: str) -> bool:
+    """True when the active output node's input ``socket_name`` is linked."""
+    if node_tree is None:
+        return False
+    output = None
+    for target in ('CYCLES', 'ALL'):
+        try:
+            output = node_tree.get_output_node(target)
+        except (AttributeError, TypeError):
+            output = None
+        if output is not None:
+            break
+    if output is None:
+        return False
+    socket = output.inputs.get(socket_name)
+    return bool(socket is not None and socket.is_linked)
+
+
+def _render_settings(scene, warnings):
+    r = scene.render
+    if r.use_motion_blur:
+        warnings.append(f"Motion blur (Render Properties > Motion Blur, shutter {r.motion_blur_shutter:g} "
+                        "frames) is not supported: every object is rendered at the frame time")
+
+
+def _camera_settings(scene, warnings):
+    ob = scene.camera
+    if ob is None or ob.type != 'CAMERA':
+        return
+    dof = ob.data.dof
+    if dof.use_dof:
+        focus = f"focus object '{dof.focus_object.name}'" if dof.focus_object else \
+            f"focus distance {dof.focus_distance:g} m"
+        warnings.append(f"Camera '{ob.name}': depth of field (f/{dof.aperture_fstop:g}, {focus}) is not "
+                        "supported: everything is rendered in focus")
+
+
+def _view_layer_settings(view_layer, produced: set, warnings):
+    name = view_layer.name
+    groups = getattr(view_layer, "lightgroups", ())
+    if len(groups):
+        names = ", ".join(f"'{g.name}'" for g in groups)
+        warnings.append(f"View layer '{name}': light groups ({names}) are not supported: no light group "
+                        "passes are written")
+    for prop, label in UNSUPPORTED_PASSES:
+        if getattr(view_layer, prop, False) and label not in produced:
+            warnings.append(f"View layer '{name}': the {label} pass is not produced by Lightcuts")
+    cycles = getattr(view_layer, "cycles", None)
+    for prop, label in UNSUPPORTED_CYCLES_PASSES:
+        if cycles is not None and getattr(cycles, prop, False) and label not in produced:
+            warnings.append(f"View layer '{name}': the {label} pass is not produced by Lightcuts")
+
+    def walk(layer_collection):
+        for child in layer_collection.children:
+            if child.exclude:
+                continue
+            if child.holdout:
+                warnings.append(f"Collection '{child.name}': Holdout is not supported; its objects render "
+                                "as usual")
+            if child.indirect_only:
+                warnings.append(f"Collection '{child.name}': Indirect Only is not supported; its objects "
+                                "render as usual")
+            walk(child)
+
+    walk(view_layer.layer_collection)
+
+
+def _object_settings(ob, indirect: bool, warnings):
+    ob = getattr(ob, "original", None) or ob  # (the evaluated copy drops e.g. lightgroup)
+    name = ob.name
+    is_light = ob.type == 'LIGHT'
+    what = "Light" if is_light else "Object"
+    # (a light's Holdout / Shadow Catcher flags mean nothing; new light
+    # objects have is_shadow_catcher set)
+    if not is_light and getattr(ob, "is_holdout", False):
+        warnings.append(f"{what} '{name}': Holdout is not supported; rendered as a normal object")
+    if not is_light and getattr(ob, "is_shadow_catcher", False):
+        warnings.append(f"{what} '{name}': Shadow Catcher is not supported; rendered as a normal object")
+    linking = getattr(ob, "light_linking", None)
+    if linking is not None:
+        if linking.receiver_collection is not None:
+            warnings.append(f"{what} '{name}': light linking (receiver collection "
+                            f"'{linking.receiver_collection.name}') is not supported; it lights every object")
+        if linking.blocker_collection is not None:
+            warnings.append(f"{what} '{name}': shadow linking (blocker collection "
+                            f"'{linking.blocker_collection.name}') is not supported; every object blocks "
+                            "its light")
+    group = getattr(ob, "lightgroup", "")
+    if group:
+        warnings.append(f"{what} '{name}': light group '{group}' is not supported (no light group pass)")
+    if is_light:
+        light = ob.data
+        seen = light.type == 'AREA' or (light.type in ('POINT', 'SPOT') and light.shadow_soft_size > 0)
+        if seen and getattr(ob, "visible_camera", False):
+            warnings.append(f"Light '{name}': Ray Visibility > Camera is on, but Lightcuts does not draw "
+                            "lights seen by the camera")
+        flags = _LIGHT_VISIBILITY
+    else:
+        flags = _GEOMETRY_VISIBILITY
+        if indirect:
+            flags = flags + (("visible_diffuse", "Diffuse", "indirect light still bounces off it"),)
+    for prop, label, instead in flags:
+        if not getattr(ob, prop, True):
+            warnings.append(f"{what} '{name}': Ray Visibility > {label} off is not supported; {instead}")
+    for psys in getattr(ob, "particle_systems", ()):
+        part = psys.settings
+        if part.type == 'HAIR' and part.render_type == 'PATH':
+            warnings.append(f"Object '{name}': hair particle system '{psys.name}' is not rendered "
+                            "(hair is not supported)")
+
+
+def _material_settings(material, warnings):
+    tree = getattr(material, "node_tree", None)
+    if _linked(tree, "Volume"):
+        warnings.append(f"Material '{material.name}': the Volume shader is not supported (ignored)")
+    if _linked(tree, "Displacement"):
+        warnings.append(f"Material '{material.name}': Displacement is not supported (ignored)")
+
+
+def _world_settings(world, warnings):
+    if world is None:
+        return
+    if _linked(getattr(world, "node_tree", None), "Volume"):
+        warnings.append(f"World '{world.name}': the Volume shader is not supported (ignored)")
+    if getattr(world, "lightgroup", ""):
+        warnings.append(f"World '{world.name}': light group '{world.lightgroup}' is not supported "
+                        "(no light group pass)")
+
+
+def unsupported_settings(depsgraph, settings=None, produced_passes=()) -> list[str]:
+    """Warnings for the settings of the evaluated ``depsgraph`` that are set
+    and not honoured. ``settings`` is ``scene.lightcuts`` (indirect light
+    on or off); ``produced_passes`` the Blender pass labels (as in
+    UNSUPPORTED_PASSES) the engine writes."""
+    warnings: list[str] = []
+    scene = depsgraph.scene
+    if settings is None:
+        settings = getattr(scene, "lightcuts", None)
+    indirect = bool(getattr(settings, "use_indirect", False))
+    _render_settings(scene, warnings)
+    _camera_settings(scene, warnings)
+    _view_layer_settings(depsgraph.view_layer, set(produced_passes), warnings)
+    materials = {}
+    for ob in depsgraph.objects:
+        _object_settings(ob, indirect, warnings)
+        for slot in getattr(ob, "material_slots", ()):
+            if slot.material is not None:
+                original = getattr(slot.material, "original", None) or slot.material
+                materials.setdefault(original.name, slot.material)
+    for name in sorted(materials):
+        _material_settings(materials[name], warnings)
+    _world_settings(scene.world, warnings)
+    return warnings

@@ -1,0 +1,204 @@
+"""Every Blender setting that is set and not honoured gets a warning naming
+the object, light, material, collection or setting (addon/export/unsupported.py);
+the plain scene gets none of them."""
+
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+from blender_scenes import basic_scene, diffuse_material, link  # noqa: E402
+
+
+def _warnings(scene):
+    from lightcuts_addon.export.scene import export_scene
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    return export_scene(depsgraph, scene.lightcuts).warnings
+
+
+def _collection(scene, name, *objects):
+    coll = bpy.data.collections.new(name)
+    scene.collection.children.link(coll)
+    for ob in objects:
+        coll.objects.link(ob)
+    return coll
+
+
+def _set_holdout(scene):
+    bpy.data.objects["Box"].is_holdout = True
+    return ("Box", "Holdout")
+
+
+def _set_catcher(scene):
+    bpy.data.objects["Box"].is_shadow_catcher = True
+    return ("Box", "Shadow Catcher")
+
+
+def _set_light_linking(scene):
+    coll = _collection(scene, "Receivers")
+    bpy.data.objects["Light"].light_linking.receiver_collection = coll
+    return ("Light", "light linking", "Receivers")
+
+
+def _set_shadow_linking(scene):
+    coll = _collection(scene, "Blockers")
+    bpy.data.objects["Light"].light_linking.blocker_collection = coll
+    return ("Light", "shadow linking", "Blockers")
+
+
+def _set_camera_visibility(scene):
+    bpy.data.objects["Box"].visible_camera = False
+    return ("Box", "Camera")
+
+
+def _set_shadow_visibility(scene):
+    bpy.data.objects["Box"].visible_shadow = False
+    return ("Box", "Shadow")
+
+
+def _set_glossy_visibility(scene):
+    bpy.data.objects["Floor"].visible_glossy = False
+    return ("Floor", "Glossy")
+
+
+def _set_light_diffuse_visibility(scene):
+    bpy.data.objects["Light"].visible_diffuse = False
+    return ("Light", "Diffuse")
+
+
+def _set_light_seen(scene):
+    light = bpy.data.objects["Light"]
+    light.data.shadow_soft_size = 0.2
+    light.visible_camera = True
+    return ("Light", "Camera")
+
+
+def _set_diffuse_visibility_indirect(scene):
+    scene.lightcuts.use_indirect = True
+    bpy.data.objects["Box"].visible_diffuse = False
+    return ("Box", "Diffuse")
+
+
+def _set_light_group(scene):
+    bpy.data.objects["Light"].lightgroup = "Key"
+    return ("Light", "light group", "Key")
+
+
+def _set_view_layer_light_groups(scene):
+    bpy.ops.scene.view_layer_add_lightgroup(name="Fill")
+    return ("light groups", "Fill")
+
+
+def _set_motion_blur(scene):
+    scene.render.use_motion_blur = True
+    return ("Motion blur",)
+
+
+def _set_dof(scene):
+    cam = scene.camera.data
+    cam.dof.use_dof = True
+    cam.dof.aperture_fstop = 0.5
+    return ("Camera", "depth of field", "f/0.5")
+
+
+def _set_panoramic(scene):
+    cam = scene.camera.data
+    cam.type = 'PANO'
+    cam.panorama_type = 'FISHEYE_EQUISOLID'
+    return ("Camera", "panoramic", "FISHEYE_EQUISOLID")
+
+
+def _set_collection_holdout(scene):
+    _collection(scene, "Masked", bpy.data.objects["Box"])
+    bpy.context.view_layer.layer_collection.children["Masked"].holdout = True
+    return ("Masked", "Holdout")
+
+
+def _set_volume_material(scene):
+    mat = diffuse_material("Smoke")
+    nodes = mat.node_tree.nodes
+    volume = nodes.new("ShaderNodeVolumePrincipled")
+    out = next(n for n in nodes if n.bl_idname == "ShaderNodeOutputMaterial")
+    mat.node_tree.links.new(volume.outputs[0], out.inputs["Volume"])
+    bpy.data.objects["Box"].data.materials.append(mat)
+    return ("Smoke", "Volume")
+
+
+def _set_world_volume(scene):
+    world = bpy.data.worlds.new("Foggy")
+    scene.world = world
+    tree = world.node_tree
+    out = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputWorld")
+    volume = tree.nodes.new("ShaderNodeVolumeScatter")
+    tree.links.new(volume.outputs[0], out.inputs["Volume"])
+    return ("Foggy", "Volume")
+
+
+def _set_displacement(scene):
+    mat = diffuse_material("Bumpy")
+    nodes = mat.node_tree.nodes
+    disp = nodes.new("ShaderNodeDisplacement")
+    out = next(n for n in nodes if n.bl_idname == "ShaderNodeOutputMaterial")
+    mat.node_tree.links.new(disp.outputs[0], out.inputs["Displacement"])
+    bpy.data.objects["Floor"].data.materials.append(mat)
+    return ("Bumpy", "Displacement")
+
+
+def _set_hair(scene):
+    floor = bpy.data.objects["Floor"]
+    floor.modifiers.new("Fur", 'PARTICLE_SYSTEM')
+    psys = floor.particle_systems[0]
+    psys.settings.type = 'HAIR'
+    psys.settings.count = 10
+    return ("Floor", "hair", psys.name)
+
+
+def _set_volume_object(scene):
+    vol = link(bpy.data.objects.new("Cloud", bpy.data.volumes.new("Cloud")), scene)
+    vol.location = (0, 0, 2)
+    return ("Cloud", "VOLUME")
+
+
+def _set_pass_normal(scene):
+    bpy.context.view_layer.use_pass_vector = True
+    return ("Vector", "pass")
+
+
+def _set_denoising_data(scene):
+    bpy.context.view_layer.cycles.denoising_store_passes = True
+    return ("Denoising Data", "pass")
+
+
+KINDS = {f.__name__[5:]: f for f in (
+    _set_holdout, _set_catcher, _set_light_linking, _set_shadow_linking, _set_camera_visibility,
+    _set_shadow_visibility, _set_glossy_visibility, _set_light_diffuse_visibility, _set_light_seen,
+    _set_diffuse_visibility_indirect, _set_light_group, _set_view_layer_light_groups, _set_motion_blur,
+    _set_dof, _set_panoramic, _set_collection_holdout, _set_volume_material, _set_world_volume,
+    _set_displacement, _set_hair, _set_volume_object, _set_pass_normal, _set_denoising_data)}
+
+
+def test_plain_scene_has_no_warnings(empty_scene):
+    basic_scene(empty_scene)
+    assert _warnings(empty_scene) == []
+
+
+@pytest.mark.parametrize("kind", sorted(KINDS))
+def test_unhonoured_setting_is_named(empty_scene, kind):
+    basic_scene(empty_scene)
+    before = set(_warnings(empty_scene))
+    words = KINDS[kind](empty_scene)
+    new = [w for w in _warnings(empty_scene) if w not in before]
+    hits = [w for w in new if all(word in w for word in words)]
+    assert len(hits) == 1, (kind, words, new)
+
+
+def test_render_still_runs_with_warnings_in_the_report(empty_scene):
+    from blender_scenes import render_lightcuts
+    basic_scene(empty_scene)
+    empty_scene.render.resolution_x, empty_scene.render.resolution_y = 16, 12
+    bpy.data.objects["Box"].is_holdout = True
+    empty_scene.render.use_motion_blur = True
+    record = render_lightcuts(empty_scene)
+    assert record["error"] is None
+    messages = [m for level, m in record["reports"] if level == 'WARNING']
+    assert any("Box" in m and "Holdout" in m for m in messages), messages
+    assert any("Motion blur" in m for m in messages), messages
