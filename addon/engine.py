@@ -15,10 +15,11 @@ from .passes import EXTRA_PASSES, enabled_passes, pass_pixels
 LAST_RENDER: dict = {}
 
 
-def core_render(scene, settings, progress=None, cancel=None):
-    """lightcuts_core.render.render (a seam so tests can observe the call)."""
+def core_render(scene, settings, progress=None, cancel=None, **kwargs):
+    """lightcuts_core.render.render (a seam so tests can observe the call);
+    kwargs: ``pixels`` (a render border's pixels)."""
     from lightcuts_core.render import render
-    return render(scene, settings, progress=progress, cancel=cancel)
+    return render(scene, settings, progress=progress, cancel=cancel, **kwargs)
 
 
 def make_settings(props):
@@ -122,7 +123,14 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
                 self._report('WARNING', "Lower Bounds work with per-pixel cuts: ignored while "
                                         "Coherent Block Cuts are on")
             self.update_stats("", _stats_line(n_lights, None, time.perf_counter() - t_start))
-            result = core_render(lc_scene, settings, progress=progress, cancel=self.cancel_requested)
+            region = {}
+            if self._border != (0, 0, width, height):
+                # Only the render region's pixels are rendered (no camera
+                # ray, cut or shadow ray outside it).
+                from lightcuts_core.camera import region_pixels
+                region["pixels"] = region_pixels(*self._border)
+            result = core_render(lc_scene, settings, progress=progress, cancel=self.cancel_requested,
+                                 **region)
         except Exception as exc:
             traceback.print_exc()
             return self._fail(f"Render failed: {type(exc).__name__}: {exc}")
@@ -184,8 +192,8 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
 def _border_rect(scene, width, height):
     """The render region (border) in the core's top-down pixel bounds
     (x0, y0, x1, y1), rounded as Blender does (truncation); the full frame
-    without a border. The whole frame is rendered; only the region is
-    written (Blender's render result covers only the region)."""
+    without a border. Only the region is rendered and written (Blender's
+    render result covers only the region, cropped or not)."""
     r = scene.render
     if not r.use_border:
         return (0, 0, width, height)

@@ -86,6 +86,13 @@ def generate_rays(scene, px: np.ndarray, py: np.ndarray):
     return np.ascontiguousarray(origin, np.float32), np.ascontiguousarray(direction, np.float32)
 
 
+def region_pixels(x0: int, y0: int, x1: int, y1: int) -> np.ndarray:
+    """The pixels (x, y) of the region [x0, x1) x [y0, y1) (row 0 at the
+    top), (Q,2) int64 in row order: the ``pixels`` of a render border."""
+    ys, xs = np.mgrid[int(y0):int(y1), int(x0):int(x1)]
+    return np.stack([xs.ravel(), ys.ravel()], axis=1).astype(np.int64)
+
+
 def look_at(eye, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
     """camera_to_world (4,4) float64 for a camera at ``eye`` looking at
     ``target`` (the camera looks down its local -Z, local +Y is up)."""

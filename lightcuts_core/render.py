@@ -573,11 +573,14 @@ class Renderer:
 
 def render(scene: Scene, settings: RenderSettings | None = None,
            progress: Callable[[float, Tile], None] | None = None,
-           cancel: Callable[[], bool] | None = None) -> RenderResult:
-    """Render a scene with Lightcuts (or exactly, with settings.reference)."""
+           cancel: Callable[[], bool] | None = None,
+           pixels: np.ndarray | None = None) -> RenderResult:
+    """Render a scene with Lightcuts (or exactly, with settings.reference).
+    pixels: optional (Q,2) (x, y) to render only those (Renderer.render),
+    e.g. camera.region_pixels of a render border."""
     settings = (settings or RenderSettings()).validate()
     renderer = Renderer(scene, threads=settings.threads, seed=settings.seed)
     try:
-        return renderer.render(settings, progress=progress, cancel=cancel)
+        return renderer.render(settings, progress=progress, cancel=cancel, pixels=pixels)
     finally:
         renderer.close()

@@ -165,15 +165,28 @@ def test_border_render_writes_the_region(empty_scene, tmp_path, crop):
     r.border_min_y, r.border_max_y = 0.5, 1.0  # the top half
     r.image_settings.file_format = 'OPEN_EXR'
     r.image_settings.color_depth = '32'
+    scene.lightcuts.use_block_cuts = False  # (block cuts: equal inside blocks, tests/core/test_region.py)
+    r.use_border = False
+    bpy.ops.render.render()
+    full = engine.LAST_RENDER["result"]
+    r.use_border = True
     r.filepath = str(tmp_path / "border.exr")
     bpy.ops.render.render(write_still=True)
     record = engine.LAST_RENDER
     assert record["error"] is None, record["reports"]
+    # only the region is rendered: no cut, no shadow ray outside it
+    region = record["result"]
+    inside = np.zeros((36, 48), bool)
+    inside[0:18, 12:36] = True
+    assert record["stats"]["pixels"] == 24 * 18
+    assert np.all(region.cut_size[~inside] == 0) and np.all(region.shadow_rays[~inside] == 0)
+    assert np.all(region.cut_size[inside & (full.alpha > 0)] > 0)
+    assert record["stats"]["shadow_rays"] < full.stats["shadow_rays"]
     img = oiio.ImageBuf(str(tmp_path / "border.exr"))
     spec = img.spec()
     pixels = img.get_pixels(oiio.FLOAT).reshape(spec.height, spec.width, -1)
-    full = record["result"].radiance
-    want = full[0:18, 12:36]
+    want = full.radiance[0:18, 12:36]     # the full frame's pixels
+    np.testing.assert_array_equal(region.radiance[0:18, 12:36], want)
     if crop:
         assert (spec.width, spec.height) == (24, 18)
         np.testing.assert_allclose(pixels[..., :3], want, rtol=1e-5, atol=1e-6)
