@@ -5,6 +5,16 @@ a multilayer EXR (Combined and every Lightcuts pass) and a PNG (the scene's
 colour management applied) per frame, and one summary line per frame. It
 never falls back to another engine: if 'LIGHTCUTS' cannot be selected it
 stops with an error.
+
+Files are never half-written under their final names: Blender writes each
+frame's EXR (and the PNG) to a temporary name beside it, the file is read
+back in full, then renamed into place. A file that cannot be written (disk
+full, folder gone) stops the batch with one message and exit code 1; the
+previous file of that name is intact. The output folder is checked before
+anything renders (it is created if needed and must be writable).
+
+Exit codes: 0 every frame rendered and written; 1 a frame failed; 2 bad
+arguments or an unreadable file.
 """
 
 from __future__ import annotations
@@ -71,6 +81,10 @@ class CliError(Exception):
     pass
 
 
+class _FrameFailed(Exception):
+    """The engine reported an error for the frame (nothing was written)."""
+
+
 def _fail(message: str, code: int = 2) -> int:
     print(f"lightcuts-render: error: {message}", file=sys.stderr, flush=True)
     return code
@@ -92,6 +106,48 @@ def _set_exr(scene) -> None:
     s.file_format = 'OPEN_EXR_MULTILAYER'
     s.color_depth = '32'
     s.exr_codec = 'ZIP'
+
+
+def _written(path: str, tmp: str, write) -> None:
+    """Run write(tmp), read tmp back in full and rename it to path; the
+    temporary file is removed if anything fails (OutputError)."""
+    from lightcuts_core.output import OutputError, verify_image
+    try:
+        write(tmp)
+        if not os.path.isfile(tmp) or os.path.getsize(tmp) == 0:
+            raise OutputError(f"cannot write {path}: Blender wrote nothing (disk full or folder not writable?)")
+        verify_image(tmp, None, None, target=path)
+        os.chmod(tmp, 0o666 & ~_umask())
+        os.replace(tmp, path)
+    except OutputError:
+        _remove(tmp)
+        raise
+    except (OSError, RuntimeError) as exc:
+        _remove(tmp)
+        raise OutputError(f"cannot write {path}: {str(exc).strip()}") from None
+    except BaseException:
+        _remove(tmp)
+        raise
+
+
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def _remove(path: str) -> None:
+    try:
+        os.unlink(path)
+    except OSError:
+        pass
+
+
+def _temp_name(path: str) -> str:
+    """A fresh name beside ``path`` with its extension (Blender adds none)."""
+    folder, name = os.path.split(path)
+    stem, ext = os.path.splitext(name)
+    return os.path.join(folder, f".{stem}.tmp-{os.getpid()}{ext}")
 
 
 def _save_png(scene, result, path: str) -> None:
@@ -128,7 +184,11 @@ def render_frames(args) -> int:
     if not os.path.isfile(blend):
         return _fail(f"{args.blend}: no such file")
     out_dir = os.path.abspath(args.output)
-    os.makedirs(out_dir, exist_ok=True)
+    from lightcuts_core.output import OutputError, check_folder_writable
+    try:
+        check_folder_writable(out_dir)  # before rendering: -o a file, a read-only folder
+    except OutputError as exc:
+        return _fail(f"-o: {exc}")
 
     lightcuts_addon.register()
     try:
@@ -182,22 +242,32 @@ def render_frames(args) -> int:
         _select_engine(scene)  # drivers/handlers must not have switched it
         exr = os.path.join(out_dir, f"{stem}_{frame:04d}.exr")
         png = os.path.join(out_dir, f"{stem}_{frame:04d}.png")
-        scene.render.filepath = exr
         t0 = time.perf_counter()
+        engine.LAST_RENDER = {}
+        tmp_exr = _temp_name(exr)
+
+        def render_exr(tmp):
+            scene.render.filepath = tmp
+            try:
+                bpy.ops.render.render(write_still=True)
+            except RuntimeError as exc:  # (the render itself failed)
+                raise _FrameFailed(str(exc).strip().removeprefix("Error: ")) from None
+            record = engine.LAST_RENDER
+            if record.get("error") or record.get("result") is None:
+                raise _FrameFailed(record.get("error") or "no result")
+
         try:
-            bpy.ops.render.render(write_still=True)
-        except RuntimeError as exc:
+            _written(exr, tmp_exr, render_exr)
+            _written(png, _temp_name(png), lambda tmp: _save_png(scene, engine.LAST_RENDER["result"], tmp))
+        except _FrameFailed as exc:
             failures += 1
-            message = str(exc).strip().removeprefix("Error: ")
-            print(f"frame {frame}: FAILED: {message}", flush=True)
+            print(f"frame {frame}: FAILED: {exc}", flush=True)
             continue
+        except OutputError as exc:  # (disk full: the next frames would fail too)
+            return _fail(f"frame {frame}: {exc}; stopped (the previous file, if any, is intact)", 1)
+        finally:
+            scene.render.filepath = exr
         record = engine.LAST_RENDER
-        result = record.get("result")
-        if record.get("error") or result is None:
-            failures += 1
-            print(f"frame {frame}: FAILED: {record.get('error') or 'no result'}", flush=True)
-            continue
-        _save_png(scene, result, png)
         elapsed = time.perf_counter() - t0
         stats = record["stats"]
         lights = f"{stats.get('lights', 0)} lights"

@@ -29,7 +29,8 @@ EXTRA_PASSES = (
     PassDef("Shadow Rays", "use_pass_shadow_rays", 1, "X", 'VALUE', "shadow_rays",
             "Shadow rays traced for each pixel"),
     PassDef("Error Bound", "use_pass_error_bound", 1, "X", 'VALUE', "error_bound",
-            "Sum of the cut's error bounds relative to the pixel's estimate"),
+            "Sum of the cut's error bounds relative to the pixel's estimate (capped at 1e6: "
+            "no bound, e.g. on an emitter's own surface)"),
     PassDef("Direct", "use_pass_direct", 3, "RGB", 'COLOR', "direct",
             "Direct light (radiance, RGB; the world background included)"),
     PassDef("Indirect", "use_pass_indirect", 3, "RGB", 'COLOR', "indirect",
@@ -71,6 +72,9 @@ def pass_pixels(result, name: str, y0: int = 0, y1: int | None = None,
         if data is None:
             return None
         out = np.asarray(data[y0:y1, x0:x1], np.float32)
+        if pdef.field == "error_bound":  # finite: capped (lightcuts_core.output.ERROR_BOUND_CAP)
+            from lightcuts_core.output import cap_error_bound
+            out = cap_error_bound(out)
         if pdef.channels == 1 and out.ndim == 3:
             out = out[..., 0]
     return np.ascontiguousarray(out[::-1]).ravel()

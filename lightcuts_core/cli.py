@@ -22,6 +22,14 @@ def _progress_bar(stream):
 
 
 def render_command(args) -> int:
+    from .output import OutputError, check_output_path, write_exr, write_png
+    try:
+        out = check_output_path(args.output)  # before the render: a bad -o fails at once
+        png = os.path.splitext(out)[0] + ".png"
+        check_output_path(png, (".png",))
+    except OutputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     try:
         scene = load_scene(args.scene)
     except SceneError as exc:
@@ -51,12 +59,12 @@ def render_command(args) -> int:
         renderer.close()
     for message in result.warnings:
         print(f"warning: {message}", file=sys.stderr)
-    from .output import write_exr, write_png
-    out = args.output
-    os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
-    write_exr(out, result)
-    png = os.path.splitext(out)[0] + ".png"
-    write_png(png, result)
+    try:
+        write_exr(out, result)
+        write_png(png, result)
+    except OutputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
     mode = "reference" if args.reference else f"lightcuts error {args.error:g}"
     print(f"{os.path.basename(args.scene)} | {mode} | {result.summary()} | {out} {png}")
     return 0

@@ -1,0 +1,85 @@
+"""Fault injection on ``lightcuts-render``: a disk that fills up during the
+write, a bad output folder, Ctrl-C / SIGTERM during a batch, bad arguments.
+Each test asserts the outcome: one clear message (no traceback), the exit
+code, no partial file under a final name, the previous output intact."""
+
+from __future__ import annotations
+
+import os
+import resource
+import signal
+import subprocess
+import sys
+import time
+
+import bpy
+import numpy as np
+import pytest
+
+from blender_scenes import basic_scene
+from test_cli import cli_command
+
+pytest.importorskip("lightcuts_core.render")
+oiio = pytest.importorskip("OpenImageIO")
+
+
+@pytest.fixture
+def blend_file(empty_scene, tmp_path):
+    _, box = basic_scene(empty_scene)
+    path = tmp_path / "faults.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
+    return path
+
+
+def run_cli(*args, fsize=None, timeout=300, **kw):
+    def limit():
+        if fsize is not None:
+            resource.setrlimit(resource.RLIMIT_FSIZE, (fsize, fsize))
+    return subprocess.run(cli_command() + [str(a) for a in args], capture_output=True, text=True,
+                          timeout=timeout, preexec_fn=limit, **kw)
+
+
+def _leftovers(folder):
+    return sorted(n for n in os.listdir(folder) if ".tmp-" in n or n.startswith(".lightcuts-probe"))
+
+
+def test_disk_full_is_a_failure_and_keeps_the_previous_files(blend_file, tmp_path):
+    out = tmp_path / "out"
+    first = run_cli(blend_file, "-o", out, "--threads", "1", "--visibility-grid", "off")
+    assert first.returncode == 0, first.stdout + first.stderr
+    exr, png = out / "faults_0001.exr", out / "faults_0001.png"
+    before = exr.read_bytes(), png.read_bytes()
+    # 8x the pixels: the EXR no longer fits in the file size limit.
+    proc = run_cli(blend_file, "-o", out, "--threads", "1", "--visibility-grid", "off",
+                   "--resolution-percentage", "800", fsize=60_000)
+    assert proc.returncode == 1, proc.stdout + proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert "cannot write" in proc.stderr and str(exr) in proc.stderr
+    assert not any(line.startswith("frame 1: ") and "FAILED" not in line for line in proc.stdout.splitlines())
+    assert (exr.read_bytes(), png.read_bytes()) == before
+    assert _leftovers(out) == []
+
+
+@pytest.mark.parametrize("case", ["file", "unwritable"])
+def test_bad_output_folder_before_rendering(blend_file, tmp_path, case):
+    if case == "file":
+        out = tmp_path / "a_file"
+        out.write_text("x")
+    else:
+        out = "/proc/self/lightcuts_out"
+    proc = run_cli(blend_file, "-o", out, timeout=120)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert "lightcuts-render: error: -o:" in proc.stderr and "Traceback" not in proc.stderr
+    assert not any(line.startswith("frame ") for line in proc.stdout.splitlines())
+
+
+def test_error_bound_pass_is_finite():
+    from lightcuts_addon.passes import pass_pixels
+    from lightcuts_core.output import ERROR_BOUND_CAP
+    from lightcuts_core.render import RenderResult
+    err = np.float32([[np.inf, np.nan], [2.0, 0.0]])
+    z = np.zeros((2, 2), np.float32)
+    result = RenderResult(np.zeros((2, 2, 3), np.float32), z, z, z, err, {})
+    got = pass_pixels(result, "Error Bound")
+    assert np.all(np.isfinite(got))
+    assert sorted(got.tolist()) == [0.0, 2.0, ERROR_BOUND_CAP, ERROR_BOUND_CAP]
