@@ -13,14 +13,20 @@ full, folder gone) stops the batch with one message and exit code 1; the
 previous file of that name is intact. The output folder is checked before
 anything renders (it is created if needed and must be writable).
 
+Ctrl-C (SIGINT) or SIGTERM stops the whole batch: the frame being rendered
+is cancelled (its worker processes stopped within about a second), nothing is
+written under its name, one line says so and the exit code is 130 (SIGINT)
+or 143 (SIGTERM). A second signal exits at once.
+
 Exit codes: 0 every frame rendered and written; 1 a frame failed; 2 bad
-arguments or an unreadable file.
+arguments or an unreadable file; 130 / 143 interrupted.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 import time
 
@@ -85,6 +91,41 @@ class _FrameFailed(Exception):
     """The engine reported an error for the frame (nothing was written)."""
 
 
+class _Interrupted(BaseException):
+    """Ctrl-C / SIGTERM: the batch stops (raised after the render returned)."""
+
+
+_SIGNAL = {"number": None}   # the first SIGINT / SIGTERM received
+_TEMP_FILES: set = set()     # temporary outputs being written (removed on a hard exit)
+_STATE: dict = {}            # "where": the frame in progress (for the interrupt message)
+
+
+def _on_signal(signum, frame):
+    if _SIGNAL["number"] is not None:  # the second one: exit now
+        for path in list(_TEMP_FILES):
+            _remove(path)
+        os._exit(128 + signum)
+    _SIGNAL["number"] = signum
+    try:
+        from lightcuts_addon import engine
+        engine.INTERRUPT.set()  # the render in progress stops (as Esc)
+    except ImportError:  # (bpy not imported yet: checked before the first frame)
+        pass
+
+
+def _install_signal_handlers() -> None:
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        try:
+            signal.signal(sig, _on_signal)
+        except (ValueError, OSError):  # not the main thread
+            pass
+
+
+def _check_interrupt() -> None:
+    if _SIGNAL["number"] is not None:
+        raise _Interrupted()
+
+
 def _fail(message: str, code: int = 2) -> int:
     print(f"lightcuts-render: error: {message}", file=sys.stderr, flush=True)
     return code
@@ -110,10 +151,13 @@ def _set_exr(scene) -> None:
 
 def _written(path: str, tmp: str, write) -> None:
     """Run write(tmp), read tmp back in full and rename it to path; the
-    temporary file is removed if anything fails (OutputError)."""
+    temporary file is removed if anything fails (OutputError) or a signal
+    arrived meanwhile (_Interrupted)."""
     from lightcuts_core.output import OutputError, verify_image
+    _TEMP_FILES.add(tmp)
     try:
         write(tmp)
+        _check_interrupt()
         if not os.path.isfile(tmp) or os.path.getsize(tmp) == 0:
             raise OutputError(f"cannot write {path}: Blender wrote nothing (disk full or folder not writable?)")
         verify_image(tmp, None, None, target=path)
@@ -128,6 +172,8 @@ def _written(path: str, tmp: str, write) -> None:
     except BaseException:
         _remove(tmp)
         raise
+    finally:
+        _TEMP_FILES.discard(tmp)
 
 
 def _umask() -> int:
@@ -238,6 +284,8 @@ def render_frames(args) -> int:
     stem = os.path.splitext(os.path.basename(blend))[0]
     failures = 0
     for frame in frames:
+        _check_interrupt()
+        _STATE["where"] = f" at frame {frame}"
         scene.frame_set(frame)
         _select_engine(scene)  # drivers/handlers must not have switched it
         exr = os.path.join(out_dir, f"{stem}_{frame:04d}.exr")
@@ -252,6 +300,7 @@ def render_frames(args) -> int:
                 bpy.ops.render.render(write_still=True)
             except RuntimeError as exc:  # (the render itself failed)
                 raise _FrameFailed(str(exc).strip().removeprefix("Error: ")) from None
+            _check_interrupt()
             record = engine.LAST_RENDER
             if record.get("error") or record.get("result") is None:
                 raise _FrameFailed(record.get("error") or "no result")
@@ -288,10 +337,26 @@ def render_frames(args) -> int:
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
+    _install_signal_handlers()
+    _SIGNAL["number"] = None
+    _STATE.clear()
     try:
+        _check_interrupt()
         return render_frames(args)
     except CliError as exc:
         return _fail(str(exc))
+    except _Interrupted:
+        signum = _SIGNAL["number"]
+        name = signal.Signals(signum).name
+        print(f"lightcuts-render: interrupted ({name}){_STATE.get('where', '')}; stopped, nothing written "
+              "for the frame in progress", file=sys.stderr, flush=True)
+        return 128 + signum
+    finally:
+        try:
+            from lightcuts_addon import engine
+            engine.INTERRUPT.clear()
+        except ImportError:
+            pass
 
 
 if __name__ == "__main__":

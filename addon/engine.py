@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 import time
 import traceback
 
@@ -13,6 +14,10 @@ from .passes import EXTRA_PASSES, enabled_passes, pass_pixels
 # What the last render did (read by the command line tool and the tests):
 # stats, reports, the exported scene and the core's result.
 LAST_RENDER: dict = {}
+
+# Set by the lightcuts-render command on Ctrl-C / SIGTERM: the render stops
+# as if Esc had been pressed (cancel_requested).
+INTERRUPT = threading.Event()
 
 
 def core_render(scene, settings, progress=None, cancel=None, **kwargs):
@@ -59,7 +64,7 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
     def cancel_requested(self) -> bool:
         """Esc pressed (``test_break``); polled between batches. A Python
         method so tests can stand in for Blender's test_break."""
-        return bool(self.test_break())
+        return INTERRUPT.is_set() or bool(self.test_break())
 
     # -- reports ---------------------------------------------------------------
     def _report(self, level: str, message: str) -> None:

@@ -537,6 +537,7 @@ class Renderer:
         n_pixels = xs.size
         timings["total"] = time.perf_counter() - t_start + sum(self.timings.values())
         result.cancelled = cancelled
+        result.warnings.extend(getattr(visibility, "warnings", ()))  # (its cache: damaged, not saved)
         result.stats = {
             "width": w, "height": h, "pixels": int(n_pixels), "samples": int(n_samples),
             "lights": int(scene.n_lights),

@@ -78,7 +78,12 @@ Cache
 ``VisibilityGrid.load_or_build`` keys the result by sha256 of the triangles,
 all light arrays, the light forest's structure and the build parameters (not
 the camera), stored as ``.npz`` in ``$LIGHTCUTS_CACHE_DIR`` or
-``~/.cache/lightcuts``.
+``~/.cache/lightcuts``. An entry that cannot be read, fails its checksum or
+does not fit the scene's light trees (shapes, dtypes, index ranges) is
+rebuilt and replaced with a warning; a cache folder that cannot be written
+gives a warning at every render (the grid is then recomputed each time). The
+folder is kept under ``$LIGHTCUTS_CACHE_MAX_MB`` (default 2048 MB) by
+removing the least recently used entries (cache.py).
 """
 
 from __future__ import annotations
@@ -94,8 +99,9 @@ from . import cache as _cache
 from .cancel import check as check_cancel
 from .shadow import shadow_offset
 
-FORMAT_VERSION = 2          # bump when the build changes its result for the same parameters
+FORMAT_VERSION = 3          # bump when the build changes its result (or the entry's layout)
 CACHE_TAG = f"lightcuts-visgrid-v{FORMAT_VERSION}"
+CACHE_PREFIX = "visgrid-"   # entry file names: visgrid-<key[:40]>.npz
 
 # Build parameters and their defaults (the cache key holds all of them).
 DEFAULT_PARAMS = dict(
@@ -442,6 +448,10 @@ class VisibilityGrid:
     from_cache: bool = False
     key: str = ""
     path: str = ""
+    # What went wrong with the cache when this grid was loaded or built (a
+    # damaged entry rebuilt, a store that failed): reported by every render
+    # that uses the grid.
+    warnings: list = dataclasses.field(default_factory=list)
 
     def __post_init__(self):
         n_grid = int(np.prod(self.resolution))
@@ -629,25 +639,40 @@ class VisibilityGrid:
                       **params) -> "VisibilityGrid":
         """The grid from ``cache_dir`` (default ``cache.default_cache_dir()``)
         when an entry with this scene's key exists (``from_cache`` True),
-        else built and stored (``from_cache`` False)."""
+        else built and stored (``from_cache`` False). An entry that cannot be
+        read or does not pass _from_arrays' checks is rebuilt and replaced;
+        a store that fails (a read-only or full cache folder) leaves the grid
+        usable. Both add a message to ``grid.warnings`` (the render reports
+        them); the cache folder is then kept under cache.max_cache_bytes()."""
         t0 = time.perf_counter()
         p = _resolve_params(params)
         key = cls.cache_key(scene, forest, **p)
         folder = cache_dir or _cache.default_cache_dir()
-        path = os.path.join(folder, f"visgrid-{key[:40]}.npz")
-        data = _cache.load_npz(path)
-        if data is not None and str(data.get("key", "")) == key:
-            grid = cls._from_arrays(data, forest)
-            if grid is not None:
-                grid.from_cache, grid.key, grid.path = True, key, path
-                grid.stats["load_seconds"] = time.perf_counter() - t0      # key + read
-                return grid
+        path = os.path.join(folder, f"{CACHE_PREFIX}{key[:40]}.npz")
+        warnings = []
+        try:
+            data = _cache.load_entry(path)
+            grid = None if data is None else cls._from_arrays(data, forest, key)
+        except _cache.DamagedEntry as exc:
+            warnings.append(f"Visibility grid: the cache entry {path} is damaged ({exc}); "
+                            "it was rebuilt and replaced")
+            grid = None
+        if grid is not None:
+            grid.from_cache, grid.key, grid.path = True, key, path
+            grid.stats["load_seconds"] = time.perf_counter() - t0      # key + read
+            return grid
         grid = cls.build(scene, forest, tracer, cancel=cancel, **p)
         grid.key, grid.path = key, path
         try:
             _cache.save_npz(path, **grid._to_arrays())
-        except OSError as exc:                      # a read-only cache is not fatal
+            _cache.evict(folder, prefix=CACHE_PREFIX, keep=path)
+        except (OSError, ValueError) as exc:         # a read-only cache is not fatal
             grid.stats["cache_error"] = str(exc)
+            reason = getattr(exc, "strerror", None) or str(exc)
+            warnings.append(f"Visibility grid: cannot save the preprocess in the cache folder {folder} "
+                            f"({reason}); it is recomputed at every render (set LIGHTCUTS_CACHE_DIR "
+                            "to a writable folder)")
+        grid.warnings = warnings
         return grid
 
     def _to_arrays(self) -> dict:
@@ -659,21 +684,57 @@ class VisibilityGrid:
             stats=np.asarray(json.dumps(self.stats)), params=np.asarray(json.dumps(self.params)))
 
     @classmethod
-    def _from_arrays(cls, data: dict, forest) -> "VisibilityGrid | None":
+    def _from_arrays(cls, data: dict, forest, key: str) -> "VisibilityGrid":
+        """The grid of a cache entry, checked against this forest: every
+        field present with its dtype kind and shape, finite grid geometry,
+        sorted unique cells inside the grid, tested nodes inside the forest,
+        marks of shape (C, ceil(N_t / 8)). cache.DamagedEntry if not."""
+        def field(name, kind, ndim):
+            if name not in data:
+                raise _cache.DamagedEntry(f"field {name!r} missing")
+            a = data[name]
+            if a.dtype.kind not in kind or a.ndim != ndim:
+                raise _cache.DamagedEntry(f"field {name!r} has dtype {a.dtype} and shape {a.shape}")
+            return a
+        if str(field("key", "U", 0)) != key:
+            raise _cache.DamagedEntry("its key does not match its name")
+        if int(field("format", "iu", 0)) != FORMAT_VERSION:
+            raise _cache.DamagedEntry(f"format {int(data['format'])}, expected {FORMAT_VERSION}")
+        lo = field("lo", "f", 1).astype(np.float64)
+        cell_size = field("cell_size", "f", 1).astype(np.float64)
+        res = field("resolution", "iu", 1).astype(np.int64)
+        if lo.shape != (3,) or cell_size.shape != (3,) or res.shape != (3,):
+            raise _cache.DamagedEntry("grid geometry is not 3-dimensional")
+        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(cell_size)) and np.all(cell_size > 0)
+                and np.all(res >= 1) and np.all(res <= 1 << 20)):
+            raise _cache.DamagedEntry("grid geometry out of range")
+        cell_flat = field("cell_flat", "iu", 1).astype(np.int64)
+        if cell_flat.size and (cell_flat[0] < 0 or cell_flat[-1] >= int(np.prod(res))
+                               or np.any(np.diff(cell_flat) <= 0)):
+            raise _cache.DamagedEntry("cell ids out of range or not sorted")
+        tested = field("tested_nodes", "iu", 1).astype(np.int64)
+        n_tested = int(field("n_tested", "iu", 0))
+        n_nodes = forest.rep.shape[0]
+        if tested.size != n_tested or (tested.size and (tested.min() < 0 or tested.max() >= n_nodes)) \
+                or np.unique(tested).size != tested.size:
+            raise _cache.DamagedEntry("tested nodes out of range for this scene's light trees")
+        packed = field("marks_packed", "u", 2)
+        if packed.dtype != np.uint8 or packed.shape != (cell_flat.size, (n_tested + 7) // 8):
+            raise _cache.DamagedEntry(f"marks of shape {packed.shape}, expected "
+                                      f"({cell_flat.size}, {(n_tested + 7) // 8})")
         try:
-            if int(data["format"]) != FORMAT_VERSION:
-                return None
-            tested = data["tested_nodes"].astype(np.int32)
-            marks = np.unpackbits(data["marks_packed"], axis=1, count=int(data["n_tested"])).astype(bool)
-            tested_index = np.full(forest.rep.shape[0], -1, np.int32)
-            tested_index[tested] = np.arange(tested.size, dtype=np.int32)
-            node_tested = _deepest_tested(forest, ForestLayout.of(forest), tested_index)
-            return cls(lo=data["lo"], cell_size=data["cell_size"], resolution=data["resolution"],
-                       cell_flat=data["cell_flat"], tested_nodes=tested, node_tested=node_tested,
-                       marks=marks, stats=json.loads(str(data["stats"])),
-                       params=json.loads(str(data["params"])))
-        except (KeyError, ValueError, IndexError):
-            return None
+            stats = json.loads(str(field("stats", "U", 0)))
+            params = json.loads(str(field("params", "U", 0)))
+        except ValueError as exc:
+            raise _cache.DamagedEntry(f"unreadable stats: {exc}") from None
+        marks = np.unpackbits(packed, axis=1, count=n_tested).astype(bool)
+        tested = tested.astype(np.int32)
+        tested_index = np.full(n_nodes, -1, np.int32)
+        tested_index[tested] = np.arange(tested.size, dtype=np.int32)
+        node_tested = _deepest_tested(forest, ForestLayout.of(forest), tested_index)
+        return cls(lo=lo, cell_size=cell_size, resolution=res, cell_flat=cell_flat, tested_nodes=tested,
+                   node_tested=node_tested, marks=marks, stats=stats if isinstance(stats, dict) else {},
+                   params=params if isinstance(params, dict) else {})
 
 
 def _resolve_params(params: dict) -> dict:

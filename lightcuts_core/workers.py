@@ -32,6 +32,10 @@ pickled, or workers whose copies of the scene would not fit in memory
 (check_memory) raise WorkerError; the render then finishes its remaining
 tiles in threads and says so in its warnings. After Esc, tiles still
 running CANCEL_GRACE seconds later are given up and their workers killed.
+Any other exception during a render (an error in a progress callback,
+KeyboardInterrupt) kills the pool's workers at once, so the next render
+starts with a clean pool. Workers ignore SIGINT (Ctrl-C reaches the whole
+process group; the parent stops them).
 """
 
 from __future__ import annotations
@@ -307,6 +311,12 @@ class WorkerPool:
             exc.unfinished = [i for i in range(n_tiles) if i not in done]
             _discard(self)
             raise
+        except BaseException:
+            # Anything else (an error in on_done or tasks, KeyboardInterrupt):
+            # the workers may still hold tiles and their replies would reach
+            # the next render. Stop them now; the next render starts new ones.
+            _discard(self, timeout=0)
+            raise
         return [i for i in range(next_tile, n_tiles)]
 
 
@@ -403,6 +413,10 @@ def _serve(inp, out) -> None:
 
 
 def main() -> None:
+    # Ctrl-C in a terminal reaches the whole process group: the parent
+    # decides (it stops the render and its workers), a worker prints nothing.
+    import signal
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     # The replies go to the original stdout; anything printed (by Python or
     # by C code) goes to stderr, never into the pipe.
     out = os.fdopen(os.dup(1), "wb")

@@ -83,3 +83,43 @@ def test_error_bound_pass_is_finite():
     got = pass_pixels(result, "Error Bound")
     assert np.all(np.isfinite(got))
     assert sorted(got.tolist()) == [0.0, 2.0, ERROR_BOUND_CAP, ERROR_BOUND_CAP]
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_interrupt_stops_the_batch_without_partial_files(blend_file, tmp_path, sig, code):
+    """Ctrl-C (SIGINT to the whole process group, as a terminal sends it) or
+    SIGTERM during the second of 3 frames: exit 130 / 143, one line on
+    stderr, frame 1 written, no file under frame 2's or 3's name."""
+    out = tmp_path / "out"
+    proc = subprocess.Popen(cli_command() + [str(blend_file), "-o", str(out), "--frames", "1-3",
+                                             "--threads", "2", "--processes", "on", "--visibility-grid", "off",
+                                             "--resolution-percentage", "800", "--spp", "8"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        seen = []
+        for line in proc.stdout:  # (Blender logs lines of its own)
+            seen.append(line)
+            if line.startswith("frame "):
+                break
+        assert seen[-1].startswith("frame 1: "), "".join(seen)  # frame 1 done: frame 2 starts now
+        time.sleep(1.0)  # (frame 2's export and tiles under way)
+        t0 = time.monotonic()
+        if sig == signal.SIGINT:
+            os.killpg(proc.pid, sig)
+        else:
+            proc.send_signal(sig)
+        rest, err = proc.communicate(timeout=120)
+        stopped_in = time.monotonic() - t0
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == code, rest + err
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    lines = [l for l in err.splitlines() if l.strip()]
+    assert len(lines) == 1 and f"interrupted ({signal.Signals(sig).name}) at frame 2" in lines[0], err
+    assert not any(l.startswith("frame 2: ") for l in rest.splitlines()), rest
+    names = sorted(n for n in os.listdir(out))
+    assert names == ["faults_0001.exr", "faults_0001.png"], names
+    # (the tiles stop within ~1 s; the camera-ray phase before them is not
+    # interruptible, hence the margin on a loaded machine)
+    assert stopped_in < 60, stopped_in

@@ -119,3 +119,181 @@ def test_error_bound_pass_is_capped_and_finite(tmp_path):
     got = read_exr(tmp_path / "e.exr")["ErrorBound"]
     assert np.all(np.isfinite(got))
     assert got[0, 0] == ERROR_BOUND_CAP and got[1, 1] == ERROR_BOUND_CAP and got[2, 2] == 3.0
+
+
+# -- visibility-grid cache ---------------------------------------------------
+
+CACHE_SMALL = dict(max_depth=3, points_per_cell=8, lights_per_node=4, max_cells=16)
+
+
+@pytest.fixture(scope="module")
+def small_room():
+    from lightcuts_core.lightcuts import LightForest
+    from lightcuts_core.raytrace import Tracer
+    scene = testscenes.partition_room(200, width=16, height=12)
+    forest = LightForest.build(scene)
+    tracer = Tracer(scene.tri_vertices)
+    yield scene, forest, tracer
+    tracer.close()
+
+
+def _same_grid(a, b):
+    return (np.array_equal(a.marks, b.marks) and np.array_equal(a.cell_flat, b.cell_flat)
+            and np.array_equal(a.tested_nodes, b.tested_nodes) and np.array_equal(a.node_tested, b.node_tested))
+
+
+def _resave(path, **changes):
+    """Rewrite an entry with some arrays changed, its checksum recomputed
+    (a consistent but wrong entry: only the checks of its content catch it)."""
+    from lightcuts_core import cache
+    data = cache.load_entry(path)
+    data.update(changes)
+    for name in [k for k, v in changes.items() if v is None]:
+        del data[name]
+    cache.save_npz(path, **data)
+
+
+def _flip_in_payload(path):
+    """Flip bits in the middle of the zip's compressed marks (zlib fails or
+    the checksum does not match)."""
+    raw = bytearray(open(path, "rb").read())
+    start = raw.find(b"marks_packed.npy")
+    for k in range(start + 200, min(start + 260, len(raw) - 100)):
+        raw[k] ^= 0x5A
+    open(path, "wb").write(bytes(raw))
+
+
+DAMAGE = {
+    "bit_flip": _flip_in_payload,
+    "truncated": lambda p: open(p, "r+b").truncate(os.path.getsize(p) // 2),
+    "empty": lambda p: open(p, "wb").close(),
+    "garbage": lambda p: open(p, "wb").write(b"not a zip"),
+    "few_mark_rows": lambda p: _resave(p, marks_packed=np.load(p)["marks_packed"][:3]),
+    "node_out_of_range": lambda p: _resave(p, tested_nodes=np.load(p)["tested_nodes"] + 10 ** 6),
+    "cell_out_of_range": lambda p: _resave(p, cell_flat=np.load(p)["cell_flat"] * 10 ** 6),
+    "float_marks": lambda p: _resave(p, marks_packed=np.load(p)["marks_packed"].astype(np.float32)),
+    "missing_field": lambda p: _resave(p, n_tested=None),
+    "bad_geometry": lambda p: _resave(p, cell_size=np.full(3, np.nan)),
+    "altered_marks": lambda p: _alter_keep_checksum(p),
+}
+
+
+def _alter_keep_checksum(path):
+    """All marks set, the stored checksum kept (np.savez, not cache.save_npz):
+    before checksums this gave a silently wrong image."""
+    with np.load(path) as npz:
+        data = {k: npz[k] for k in npz.files}
+    data["marks_packed"] = np.full_like(data["marks_packed"], 0xFF)
+    np.savez_compressed(path, **data)
+
+
+@pytest.mark.parametrize("damage", sorted(DAMAGE))
+def test_damaged_cache_entry_rebuilt_with_a_warning_and_replaced(small_room, tmp_path, damage):
+    from lightcuts_core.visgrid import VisibilityGrid
+    scene, forest, tracer = small_room
+    good = VisibilityGrid.load_or_build(scene, forest, tracer, cache_dir=str(tmp_path), **CACHE_SMALL)
+    assert not good.warnings
+    DAMAGE[damage](good.path)
+    again = VisibilityGrid.load_or_build(scene, forest, tracer, cache_dir=str(tmp_path), **CACHE_SMALL)
+    assert not again.from_cache and _same_grid(good, again)
+    assert len(again.warnings) == 1 and "damaged" in again.warnings[0] and good.path in again.warnings[0]
+    third = VisibilityGrid.load_or_build(scene, forest, tracer, cache_dir=str(tmp_path), **CACHE_SMALL)
+    assert third.from_cache and not third.warnings and _same_grid(good, third)  # the entry was replaced
+
+
+def test_render_with_a_damaged_entry_gives_the_right_image(tmp_path):
+    from lightcuts_core.render import RenderSettings, render
+    scene = testscenes.partition_room(200, width=16, height=12)
+    settings = RenderSettings(threads=1, processes=False, visibility_cache_dir=str(tmp_path))
+    first = render(scene, settings)
+    assert not first.warnings and not first.stats["visibility_from_cache"]
+    (entry,) = [tmp_path / n for n in os.listdir(tmp_path) if n.endswith(".npz")]
+    _alter_keep_checksum(str(entry))
+    second = render(scene, settings)
+    assert len(second.warnings) == 1 and "damaged" in second.warnings[0]
+    np.testing.assert_array_equal(second.radiance, first.radiance)
+
+
+def test_unwritable_cache_folder_is_one_warning_per_render(tmp_path):
+    from lightcuts_core.render import Renderer, RenderSettings
+    if not os.path.isdir("/proc/self"):
+        pytest.skip("needs /proc")
+    scene = testscenes.partition_room(200, width=16, height=12)
+    settings = RenderSettings(threads=1, processes=False, visibility_cache_dir="/proc/self/lc-cache")
+    renderer = Renderer(scene, threads=1)
+    try:
+        for _ in range(2):  # (the second render reuses the renderer's grid and says it again)
+            result = renderer.render(settings)
+            assert len(result.warnings) == 1, result.warnings
+            assert "cannot save" in result.warnings[0] and "/proc/self/lc-cache" in result.warnings[0]
+    finally:
+        renderer.close()
+
+
+def test_cache_size_bounded_least_recently_used_first(tmp_path):
+    from lightcuts_core import cache
+    paths = []
+    for i in range(5):
+        p = str(tmp_path / f"visgrid-{i}.npz")
+        cache.save_npz(p, data=np.random.default_rng(i).random(25_000))  # ~200 kB each
+        os.utime(p, (1000 + i, 1000 + i))
+        paths.append(p)
+    assert cache.load_entry(paths[0]) is not None  # used now: the most recent
+    size = os.path.getsize(paths[0])
+    removed = cache.evict(str(tmp_path), max_bytes=int(2.5 * size), prefix="visgrid-", keep=paths[4])
+    assert sorted(removed) == sorted(paths[1:4])
+    assert os.path.exists(paths[0]) and os.path.exists(paths[4])
+
+
+def test_cache_bound_setting(monkeypatch):
+    from lightcuts_core import cache
+    monkeypatch.setenv("LIGHTCUTS_CACHE_MAX_MB", "10")
+    assert cache.max_cache_bytes() == 10 << 20
+    monkeypatch.setenv("LIGHTCUTS_CACHE_MAX_MB", "0")
+    assert cache.max_cache_bytes() == 0
+    monkeypatch.setenv("LIGHTCUTS_CACHE_MAX_MB", "lots")
+    assert cache.max_cache_bytes() == cache.DEFAULT_MAX_MB << 20
+    monkeypatch.delenv("LIGHTCUTS_CACHE_MAX_MB")
+    assert cache.max_cache_bytes() == cache.DEFAULT_MAX_MB << 20
+
+
+def test_two_renders_at_once_on_one_cache(scene_file, tmp_path):
+    env = dict(os.environ, LIGHTCUTS_CACHE_DIR=str(tmp_path / "cache"))
+    args = ["render", scene_file, "--quiet", "--no-processes", "--threads", "1"]
+    procs = [subprocess.Popen([sys.executable, "-m", "lightcuts_core", *args, "-o", str(tmp_path / f"r{i}.exr")],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+             for i in range(2)]
+    outs = [p.communicate(timeout=300) for p in procs]
+    for p, (out, err) in zip(procs, outs):
+        assert p.returncode == 0 and "warning" not in err, err
+    from lightcuts_core import cache
+    entries = [n for n in os.listdir(tmp_path / "cache") if n.endswith(".npz")]
+    assert len(entries) == 1 and cache.load_entry(str(tmp_path / "cache" / entries[0])) is not None
+    assert _leftovers(tmp_path / "cache") == []
+
+
+# -- the worker pool after a failure -----------------------------------------
+
+@pytest.mark.parametrize("error", [ValueError, KeyboardInterrupt])
+def test_pool_clean_after_any_exception(error):
+    """An exception that is not a WorkerError (here raised by the progress
+    callback after the first tile, while the workers still hold tiles) must
+    not leave their replies for the next render of the same process (before:
+    'ValueError: shape mismatch' in the next render)."""
+    from lightcuts_core import workers
+    from lightcuts_core.render import Renderer, RenderSettings
+    scene = testscenes.room_with_point_lights(400, 48, 36)
+    small = testscenes.room_with_point_lights(400, 24, 18)   # another image size: stale tiles would not fit
+    settings = RenderSettings(threads=2, processes=True, tile_size=8, visibility_grid=False)
+
+    def fail(fraction, tile):
+        raise error("from the progress callback")
+
+    renderer = Renderer(scene, threads=2)
+    with pytest.raises(error):
+        renderer.render(settings, progress=fail)
+    assert workers._POOL is None  # stopped, not left with tiles in flight
+    got = Renderer(small, threads=2).render(settings)
+    expected = Renderer(small, threads=1).render(RenderSettings(threads=1, tile_size=8, visibility_grid=False))
+    assert got.stats["workers"] == "2 processes" and not got.warnings
+    np.testing.assert_array_equal(got.radiance, expected.radiance)
