@@ -63,6 +63,7 @@ _OPTIONAL_MATERIAL_ARRAYS = {
     "mat_emission": (np.float32, ("M", 3), 0.0),
     "mat_transmission": (np.float32, ("M", 3), 0.0),
     "mat_ior": (np.float32, ("M",), 1.5),
+    "mat_transmission_reflection": (np.float32, ("M", 3), 0.0),
 }
 
 
@@ -114,6 +115,7 @@ class Scene:
     mat_emission: np.ndarray | None = None      # (M,3) emitted radiance seen by rays
     mat_transmission: np.ndarray | None = None  # (M,3) delta refraction weight
     mat_ior: np.ndarray | None = None           # (M,) index of refraction >= 1
+    mat_transmission_reflection: np.ndarray | None = None  # (M,3) its Fresnel reflection's weight
 
     # -- convenience -------------------------------------------------------
     @property
@@ -226,7 +228,7 @@ class Scene:
         if self.tri_material.min() < 0 or self.tri_material.max() >= m:
             raise SceneError(f"tri_material: indices must lie in [0, {m})")
         for name in ("mat_diffuse", "mat_specular", "mat_exponent", "mat_emission", "mat_transmission",
-                     "omni_intensity",
+                     "mat_transmission_reflection", "omni_intensity",
                      "oriented_intensity", "directional_irradiance", "world_color"):
             if np.any(getattr(self, name) < 0):
                 raise SceneError(f"{name}: negative values are not allowed")

@@ -14,14 +14,30 @@ Per hit point (``SurfaceSample``, structure of arrays, P points):
 - ``normal (P,3)``: the unit shading normal after normal and bump maps
   (not yet faced towards the viewer; render.py does that).
 - ``alpha (P,)`` in [0, 1]: coverage. The surface contributes ``alpha`` of
-  its shading; ``1 - alpha`` of the ray goes on straight through.
+  its shading; ``1 - alpha`` of the ray goes on straight through. Every
+  other term is that of the covered part: the renderer weights all of them
+  (emission included) by ``alpha`` (Cycles: a Principled BSDF of Alpha a is
+  ``(1-a) Transparent + a (its closures)``).
 - ``emission (P,3)``: emitted radiance (W m^-2 sr^-1), seen by camera and
   specular rays (the same surfaces light the scene as oriented lights,
   addon/export/emission.py).
 - ``mirror (P,3)``: weight of a delta (perfect-mirror) reflection that the
   renderer continues as a ray instead of shading it with point lights.
-- ``transmission (P,3)``: weight of a delta refraction, ``ior (P,)`` its
-  index of refraction (outside / inside = 1 / ior, Cycles' convention).
+- ``transmission (P,3)``, ``transmission_reflection (P,3)``, ``ior (P,)``:
+  a smooth dielectric interface (Glass BSDF, Principled transmission,
+  Refraction BSDF) of index of refraction ``ior`` (outside / inside =
+  1 / ior when the ray enters, Cycles' convention; ior on the far side when
+  it leaves). With F = the dielectric Fresnel reflectance of the interface
+  at the hit (real Fresnel, ior, cosine to the shading normal), the
+  refracted ray carries ``transmission * (1 - F)`` and the reflected ray
+  ``transmission_reflection * F``. Glass BSDF of colour C: both C.
+  Principled transmission weight t (metallic m): reflection (1-m) t,
+  refraction (1-m) t sqrt(Base Color) (Cycles' transmission tint).
+  Refraction BSDF of colour C: C and 0 (no reflection).
+
+``RENDERED_TERMS`` names the terms beyond the diffuse and Phong lobes that
+the renderer honours; the add-on warns when a material uses one that is not
+in it (so nothing unsupported is silent while a term is being built).
 
 Materials without a node program are constants per material (the Scene's
 ``mat_*`` arrays); a material with a node program (``Scene.surfaces``) is
@@ -33,6 +49,11 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+
+# Terms of SurfaceSample the renderer honours beyond diffuse, specular,
+# exponent and normal (see the module docstring). The specular-path work
+# adds "alpha", "emission", "mirror", "transmission" as they land.
+RENDERED_TERMS: frozenset = frozenset()
 
 
 @dataclasses.dataclass
@@ -73,6 +94,7 @@ class SurfaceSample:
     mirror: np.ndarray
     transmission: np.ndarray
     ior: np.ndarray
+    transmission_reflection: np.ndarray
 
     def __len__(self) -> int:
         return int(self.alpha.shape[0])
@@ -91,4 +113,5 @@ def evaluate_surface(scene, hit: SurfaceHit) -> SurfaceSample:
         mirror=np.zeros((len(hit), 3), np.float32),
         transmission=np.take(scene.mat_transmission, mat, axis=0),
         ior=np.take(scene.mat_ior, mat),
+        transmission_reflection=np.take(scene.mat_transmission_reflection, mat, axis=0),
     )

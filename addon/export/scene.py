@@ -142,6 +142,7 @@ def _export_scene(depsgraph, settings, width, height, warnings) -> ExportResult:
         world_color=np.asarray(world_color if world_color is not None else np.zeros(3),
                                np.float32).reshape(3),
         mat_names=mat_names,
+        **materials.surface_arrays(),
         **camera_fields,
         **fields,
     )

@@ -154,8 +154,11 @@ def test_transparent_alpha_warns_and_renders_opaque(addon):
     warning naming the material."""
     from lightcuts_addon.export.materials import convert_material
     mat, _ = principled("Glass", **{"Alpha": 0.1, "Base Color": (0.5, 0.5, 0.5, 1.0)})
+    from lightcuts_core import surface
     info, warnings = convert_material(mat)
-    assert any("'Glass'" in w and "Alpha" in w and "opaque" in w for w in warnings), warnings
+    assert info.alpha == pytest.approx(0.1)
+    if "alpha" not in surface.RENDERED_TERMS:
+        assert any("'Glass'" in w and "Alpha" in w and "opaque" in w for w in warnings), warnings
     assert info.diffuse.max() > 0
     opaque, _ = principled("Opaque", **{"Alpha": 1.0})
     assert convert_material(opaque)[1] == []

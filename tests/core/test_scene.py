@@ -257,25 +257,28 @@ def test_surface_arrays_round_trip_and_old_files(tmp_path):
     scene.mat_alpha = np.linspace(0, 1, m)
     scene.mat_emission = np.full((m, 3), 2.5)
     scene.mat_ior = np.full(m, 1.33)
+    scene.mat_transmission_reflection = np.full((m, 3), 0.75)
     save_scene(tmp_path / "s.npz", scene)
     back = load_scene(tmp_path / "s.npz")
     np.testing.assert_array_equal(back.mat_alpha, np.linspace(0, 1, m).astype(np.float32))
     np.testing.assert_array_equal(back.mat_emission, np.full((m, 3), 2.5, np.float32))
     np.testing.assert_array_equal(back.mat_ior, np.full(m, 1.33, np.float32))
+    np.testing.assert_array_equal(back.mat_transmission_reflection, np.full((m, 3), 0.75, np.float32))
     # A file written before these fields existed loads with the defaults.
     _npz_of(_scene(), tmp_path / "old.npz", mat_alpha=None, mat_emission=None, mat_transmission=None,
-            mat_ior=None)
+            mat_ior=None, mat_transmission_reflection=None)
     old = load_scene(tmp_path / "old.npz")
     assert np.all(old.mat_alpha == 1) and not old.mat_emission.any()
+    assert old.mat_transmission_reflection.shape == (m, 3) and not old.mat_transmission_reflection.any()
 
 
 @pytest.mark.parametrize("field, value, words", [
     ("mat_alpha", 1.5, "[0, 1]"), ("mat_ior", 0.5, ">= 1"), ("mat_emission", -1.0, "negative"),
-    ("mat_transmission", np.nan, "non-finite")])
+    ("mat_transmission", np.nan, "non-finite"), ("mat_transmission_reflection", -0.5, "negative")])
 def test_surface_arrays_checked(field, value, words):
     scene = _scene()
     m = scene.mat_diffuse.shape[0]
-    shape = (m, 3) if field in ("mat_emission", "mat_transmission") else (m,)
+    shape = (m, 3) if field in ("mat_emission", "mat_transmission", "mat_transmission_reflection") else (m,)
     setattr(scene, field, np.full(shape, value))
     with pytest.raises(SceneError, match=field) as info:
         scene.validate()

@@ -1,0 +1,193 @@
+"""The constant closure mapping of addon/export/materials.py: Principled
+Alpha, Transmission, Emission; Glass, Refraction, Transparent BSDF; Mix and
+Add Shader with constant factors (Cycles 5.0's closure weights,
+intern/cycles/kernel/svm/closure.h). Each material is built in bpy and
+converted; the expected terms are worked out by hand from the weights."""
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+
+def _material(name):
+    """A material whose tree holds only its Material Output."""
+    mat = bpy.data.materials.new(name)
+    nt = mat.node_tree
+    for node in list(nt.nodes):
+        if node.bl_idname != 'ShaderNodeOutputMaterial':
+            nt.nodes.remove(node)
+    return mat, nt, next(n for n in nt.nodes if n.bl_idname == 'ShaderNodeOutputMaterial')
+
+
+def _node(nt, kind, **inputs):
+    node = nt.nodes.new(kind)
+    for key, value in inputs.items():
+        node.inputs[key].default_value = value
+    return node
+
+
+def _convert(mat):
+    from lightcuts_addon.export.materials import convert_material
+    return convert_material(mat)
+
+
+def _principled(name, **inputs):
+    mat, nt, out = _material(name)
+    node = _node(nt, 'ShaderNodeBsdfPrincipled', **inputs)
+    nt.links.new(node.outputs[0], out.inputs["Surface"])
+    return mat
+
+
+def test_principled_alpha_is_coverage_of_unchanged_terms(addon):
+    """(1-a) Transparent + a (closures): alpha a, the covered part's terms
+    as without alpha; the light it emits (MaterialTable.emission) is a x
+    emission."""
+    from lightcuts_addon.export.materials import MaterialTable
+    mat = _principled("Leaf", **{"Base Color": (0.2, 0.6, 0.1, 1.0), "Alpha": 0.3,
+                                 "Emission Color": (1.0, 1.0, 1.0, 1.0), "Emission Strength": 2.0})
+    info, warnings = _convert(mat)
+    assert info.alpha == pytest.approx(0.3)
+    np.testing.assert_allclose(info.diffuse, np.array([0.2, 0.6, 0.1]) * 0.96, rtol=1e-5)
+    np.testing.assert_allclose(info.specular, 0.04, rtol=1e-4)
+    np.testing.assert_allclose(info.emission, 2.0, rtol=1e-5)
+    table = MaterialTable()
+    table.index(mat)
+    np.testing.assert_allclose(table.emission()[1], 0.6, rtol=1e-5)
+    np.testing.assert_allclose(table.surface_arrays()["mat_alpha"], [1.0, 0.3], rtol=1e-6)
+    from lightcuts_core import surface
+    if "alpha" not in surface.RENDERED_TERMS:
+        assert any("'Leaf'" in w and "Alpha" in w for w in warnings), warnings
+
+
+def test_principled_transmission_is_a_dielectric_interface(addon):
+    """Transmission weight t, metallic m: reflection (1-m) t, refraction
+    (1-m) t sqrt(Base Color), the rest (1-m)(1-t) dielectric + diffuse."""
+    base = np.array([0.64, 0.25, 0.04])
+    mat = _principled("Bottle", **{"Base Color": (*base, 1.0), "Transmission Weight": 0.75,
+                                   "Metallic": 0.2, "IOR": 1.45, "Roughness": 0.0})
+    info, warnings = _convert(mat)
+    w = 0.8 * 0.75
+    np.testing.assert_allclose(info.transmission, w * np.sqrt(base), rtol=1e-5)
+    np.testing.assert_allclose(info.transmission_reflection, w, rtol=1e-5)
+    assert info.ior == pytest.approx(1.45)
+    f0 = ((1.45 - 1) / (1.45 + 1)) ** 2
+    rest = 0.8 * 0.25
+    np.testing.assert_allclose(info.diffuse, rest * base * (1 - f0), rtol=1e-4)
+    np.testing.assert_allclose(info.specular, rest * f0 + 0.2 * base, rtol=1e-4)
+    assert not any("roughness" in w for w in warnings), warnings
+
+
+def test_glass_refraction_and_rough_glass_warning(addon):
+    mat, nt, out = _material("Window")
+    glass = _node(nt, 'ShaderNodeBsdfGlass', Color=(0.9, 0.95, 1.0, 1.0), IOR=1.33, Roughness=0.0)
+    nt.links.new(glass.outputs[0], out.inputs["Surface"])
+    info, warnings = _convert(mat)
+    np.testing.assert_allclose(info.transmission, [0.9, 0.95, 1.0], rtol=1e-6)
+    np.testing.assert_allclose(info.transmission_reflection, [0.9, 0.95, 1.0], rtol=1e-6)
+    assert info.ior == pytest.approx(1.33)
+    np.testing.assert_allclose(info.diffuse, 0)
+    assert info.alpha == 1.0
+    assert not any("not supported" in w for w in warnings), warnings
+
+    glass.inputs["Roughness"].default_value = 0.4
+    _, warnings = _convert(mat)
+    assert any("'Window'" in w and glass.name in w and "roughness" in w for w in warnings), warnings
+
+    mat2, nt2, out2 = _material("Lens")
+    refr = _node(nt2, 'ShaderNodeBsdfRefraction', Color=(1.0, 1.0, 1.0, 1.0), IOR=1.6)
+    nt2.links.new(refr.outputs[0], out2.inputs["Surface"])
+    info2, _ = _convert(mat2)
+    np.testing.assert_allclose(info2.transmission, 1.0)
+    np.testing.assert_allclose(info2.transmission_reflection, 0.0)
+    assert info2.ior == pytest.approx(1.6)
+
+
+def test_mix_shader_transparent_and_diffuse(addon):
+    """Mix(Transparent, Diffuse C, Fac f) = (1-f) Transparent + f Diffuse:
+    alpha f, diffuse C (the covered part)."""
+    mat, nt, out = _material("Cutout")
+    mix = _node(nt, 'ShaderNodeMixShader', Fac=0.25)
+    transparent = _node(nt, 'ShaderNodeBsdfTransparent')
+    diffuse = _node(nt, 'ShaderNodeBsdfDiffuse', Color=(0.1, 0.5, 0.2, 1.0))
+    nt.links.new(transparent.outputs[0], mix.inputs[1])
+    nt.links.new(diffuse.outputs[0], mix.inputs[2])
+    nt.links.new(mix.outputs[0], out.inputs["Surface"])
+    info, _ = _convert(mat)
+    assert info.alpha == pytest.approx(0.25)
+    np.testing.assert_allclose(info.diffuse, [0.1, 0.5, 0.2], rtol=1e-5)
+    # factor clamped to [0, 1] as in Cycles
+    mix.inputs["Fac"].default_value = 1.5
+    info, _ = _convert(mat)
+    assert info.alpha == pytest.approx(1.0)
+
+
+def test_mix_and_add_shader_weights(addon):
+    """Add(Mix(Diffuse A, Glossy B, 0.4), Emission E x 3)."""
+    mat, nt, out = _material("Layered")
+    mix = _node(nt, 'ShaderNodeMixShader', Fac=0.4)
+    add = nt.nodes.new('ShaderNodeAddShader')
+    diffuse = _node(nt, 'ShaderNodeBsdfDiffuse', Color=(0.8, 0.4, 0.2, 1.0))
+    glossy = _node(nt, 'ShaderNodeBsdfGlossy', Color=(0.5, 0.5, 0.5, 1.0), Roughness=0.3)
+    emission = _node(nt, 'ShaderNodeEmission', Color=(1.0, 0.5, 0.0, 1.0), Strength=3.0)
+    nt.links.new(diffuse.outputs[0], mix.inputs[1])
+    nt.links.new(glossy.outputs[0], mix.inputs[2])
+    nt.links.new(mix.outputs[0], add.inputs[0])
+    nt.links.new(emission.outputs[0], add.inputs[1])
+    nt.links.new(add.outputs[0], out.inputs["Surface"])
+    info, warnings = _convert(mat)
+    assert warnings == []
+    np.testing.assert_allclose(info.diffuse, 0.6 * np.array([0.8, 0.4, 0.2]), rtol=1e-5)
+    np.testing.assert_allclose(info.specular, 0.4 * 0.5, rtol=1e-5)
+    alpha = 0.3 ** 2
+    assert info.exponent == pytest.approx(2 / alpha ** 2 - 2, rel=1e-4)
+    np.testing.assert_allclose(info.emission, [3.0, 1.5, 0.0], rtol=1e-5)
+
+
+def test_two_glossy_roughnesses_warn(addon):
+    mat, nt, out = _material("TwoLobes")
+    mix = _node(nt, 'ShaderNodeMixShader', Fac=0.5)
+    a = _node(nt, 'ShaderNodeBsdfGlossy', Roughness=0.1)
+    b = _node(nt, 'ShaderNodeBsdfGlossy', Roughness=0.6)
+    nt.links.new(a.outputs[0], mix.inputs[1])
+    nt.links.new(b.outputs[0], mix.inputs[2])
+    nt.links.new(mix.outputs[0], out.inputs["Surface"])
+    _, warnings = _convert(mat)
+    assert any("'TwoLobes'" in w and "roughness" in w for w in warnings), warnings
+
+
+@pytest.mark.parametrize("kind", ['ShaderNodeBsdfToon', 'ShaderNodeHoldout', 'ShaderNodeBsdfTranslucent',
+                                  'ShaderNodeSubsurfaceScattering', 'ShaderNodeBsdfSheen'])
+def test_unsupported_shader_node_is_named(addon, kind):
+    mat, nt, out = _material(f"Odd{kind}")
+    mix = _node(nt, 'ShaderNodeMixShader', Fac=0.5)
+    odd = nt.nodes.new(kind)
+    diffuse = _node(nt, 'ShaderNodeBsdfDiffuse', Color=(0.2, 0.2, 0.2, 1.0))
+    nt.links.new(odd.outputs[0], mix.inputs[1])
+    nt.links.new(diffuse.outputs[0], mix.inputs[2])
+    nt.links.new(mix.outputs[0], out.inputs["Surface"])
+    info, warnings = _convert(mat)
+    assert any(f"'{mat.name}'" in w and odd.name in w and kind in w for w in warnings), warnings
+    np.testing.assert_allclose(info.diffuse, 0.5 * 0.8 + 0.5 * 0.2, rtol=1e-5)  # grey stand-in
+
+
+def test_scene_export_carries_the_surface_terms(empty_scene):
+    """export_scene puts the terms into the Scene (mat_alpha, mat_ior...)."""
+    from lightcuts_addon.export.scene import export_scene
+    scene = empty_scene
+    mat = _principled("Pane", **{"Transmission Weight": 1.0, "IOR": 1.52, "Alpha": 0.5})
+    bpy.ops.mesh.primitive_plane_add(size=2)
+    bpy.context.object.data.materials.append(mat)
+    cam = bpy.data.objects.new("Cam", bpy.data.cameras.new("Cam"))
+    cam.location = (0, 0, 5)
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", 'SUN'))
+    scene.collection.objects.link(sun)
+    result = export_scene(bpy.context.evaluated_depsgraph_get())
+    s = result.scene
+    idx = list(s.mat_names).index("Pane")
+    assert s.mat_alpha[idx] == pytest.approx(0.5)
+    assert s.mat_ior[idx] == pytest.approx(1.52)
+    np.testing.assert_allclose(s.mat_transmission_reflection[idx], 1.0)
+    np.testing.assert_allclose(s.mat_transmission[idx], np.sqrt(0.8), rtol=1e-5)
