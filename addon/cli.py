@@ -272,9 +272,10 @@ def render_frames(args) -> int:
         props.indirect_bounces = args.bounces
     if args.resolution_percentage is not None:
         scene.render.resolution_percentage = args.resolution_percentage
-    for view_layer in scene.view_layers:  # all passes into the EXR
-        for pdef in EXTRA_PASSES:
-            setattr(view_layer.lightcuts, pdef.prop, True)
+    for view_layer in scene.view_layers:  # all Lightcuts passes into the EXR
+        for pdef in EXTRA_PASSES:  # (Blender's data passes as the file sets them)
+            if not pdef.blender_toggle:
+                setattr(view_layer.lightcuts, pdef.prop, True)
     _set_exr(scene)
 
     try:

@@ -9,7 +9,7 @@ import traceback
 import bpy
 import numpy as np
 
-from .passes import EXTRA_PASSES, enabled_passes, pass_pixels
+from .passes import EXTRA_PASSES, aovs_needed, enabled_passes, mist_settings, pass_pixels
 
 # What the last render did (read by the command line tool and the tests):
 # stats, reports, the exported scene and the core's result.
@@ -124,6 +124,8 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
 
         try:
             settings = make_settings(props)
+            settings.aovs = aovs_needed(enabled_passes(depsgraph.view_layer))
+            settings.mist = mist_settings(scene.world)
             if props.use_lower_bounds and props.use_block_cuts:
                 self._report('WARNING', "Lower Bounds work with per-pixel cuts: ignored while "
                                         "Coherent Block Cuts are on")

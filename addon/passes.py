@@ -19,8 +19,13 @@ class PassDef:
     channels: int
     chan_id: str
     kind: str  # 'VALUE' or 'COLOR'
-    field: str  # attribute of lightcuts_core.render.RenderResult
+    field: str  # attribute of lightcuts_core.render.RenderResult ("aovs.x": of its AOVImages)
     description: str
+    # True: ``prop`` is Blender's own toggle on the view layer (a dotted
+    # path, e.g. "use_pass_z", "cycles.denoising_store_passes"), as Cycles
+    # uses it; False: a BoolProperty on view_layer.lightcuts.
+    blender_toggle: bool = False
+    aov: str = ""  # the core AOV it needs (lightcuts_core.aovs), "" for none
 
 
 EXTRA_PASSES = (
@@ -38,15 +43,65 @@ EXTRA_PASSES = (
             "Indirect Light)"),
     PassDef("Block Size", "use_pass_block_size", 1, "X", 'VALUE', "block_size",
             "Side in pixels of the block whose cut each pixel used (1 = its own cut)"),
+    # Blender's data passes, with Cycles' names and toggles (lightcuts_core.aovs)
+    PassDef("Depth", "use_pass_z", 1, "Z", 'VALUE', "aovs.depth",
+            "Distance along the camera's view axis (1e10 where nothing is hit)", True, "depth"),
+    PassDef("Mist", "use_pass_mist", 1, "Z", 'VALUE', "aovs.mist",
+            "World > Mist Pass: 0 at its start, 1 from start + depth on", True, "mist"),
+    PassDef("Position", "use_pass_position", 3, "XYZ", 'VECTOR', "aovs.position",
+            "World-space position of the camera hit", True, "position"),
+    PassDef("Normal", "use_pass_normal", 3, "XYZ", 'VECTOR', "aovs.normal",
+            "World-space shading normal", True, "normal"),
+    PassDef("Object Index", "use_pass_object_index", 1, "X", 'VALUE', "aovs.object_index",
+            "The object's pass index", True, "object_index"),
+    PassDef("Material Index", "use_pass_material_index", 1, "X", 'VALUE', "aovs.material_index",
+            "The material's pass index", True, "material_index"),
+    PassDef("Denoising Normal", "cycles.denoising_store_passes", 3, "XYZ", 'VECTOR', "aovs.denoising_normal",
+            "Shading normal in camera space (the Denoise node's Normal)", True, "denoising_normal"),
+    PassDef("Denoising Albedo", "cycles.denoising_store_passes", 3, "RGB", 'COLOR', "aovs.albedo",
+            "Surface albedo (the Denoise node's Albedo)", True, "albedo"),
 )
+
+
+def toggle_owner(view_layer, pdef: PassDef):
+    """(owner, attribute) of a pass's toggle on this view layer; owner None
+    when it does not exist (e.g. the Cycles add-on is disabled)."""
+    if pdef.blender_toggle:
+        owner = view_layer
+        *path, attr = pdef.prop.split(".")
+        for part in path:
+            owner = getattr(owner, part, None)
+        return owner, attr
+    return getattr(view_layer, "lightcuts", None), pdef.prop
+
+
+def aovs_needed(passes) -> tuple:
+    """The core AOV names (lightcuts_core.aovs) the passes need."""
+    return tuple(dict.fromkeys(p.aov for p in passes if p.aov))
+
+
+# World > Mist Pass falloff -> exponent (Cycles' film mist_falloff)
+MIST_FALLOFF = {'QUADRATIC': 2.0, 'LINEAR': 1.0, 'INVERSE_QUADRATIC': 0.5}
+
+
+def mist_settings(world):
+    """lightcuts_core.aovs.MistSettings of a world's Mist Pass settings
+    (Blender's defaults without a world)."""
+    from lightcuts_core.aovs import MistSettings
+    mist = getattr(world, "mist_settings", None)
+    if mist is None:
+        return MistSettings()
+    return MistSettings(float(mist.start), float(mist.depth), MIST_FALLOFF.get(mist.falloff, 2.0))
 
 
 def enabled_passes(view_layer) -> list[PassDef]:
     """The extra passes switched on in this view layer's Lightcuts settings."""
-    settings = getattr(view_layer, "lightcuts", None)
-    if settings is None:
-        return []
-    return [p for p in EXTRA_PASSES if getattr(settings, p.prop, False)]
+    out = []
+    for p in EXTRA_PASSES:
+        owner, attr = toggle_owner(view_layer, p)
+        if owner is not None and getattr(owner, attr, False):
+            out.append(p)
+    return out
 
 
 def pass_pixels(result, name: str, y0: int = 0, y1: int | None = None,
@@ -68,7 +123,9 @@ def pass_pixels(result, name: str, y0: int = 0, y1: int | None = None,
         pdef = next((p for p in EXTRA_PASSES if p.name == name), None)
         if pdef is None:
             return None
-        data = getattr(result, pdef.field, None)
+        data = result
+        for part in pdef.field.split("."):
+            data = getattr(data, part, None)
         if data is None:
             return None
         out = np.asarray(data[y0:y1, x0:x1], np.float32)

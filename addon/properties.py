@@ -132,7 +132,7 @@ def _pass_annotations():
     return {
         p.prop: BoolProperty(name=p.name, description=p.description,
                              default=False, update=_update_passes)
-        for p in EXTRA_PASSES
+        for p in EXTRA_PASSES if not p.blender_toggle
     }
 
 

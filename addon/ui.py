@@ -5,7 +5,7 @@ engine (the way Blender's Hydra Storm add-on reuses them)."""
 import bpy
 
 from .engine import LightcutsRenderEngine
-from .passes import EXTRA_PASSES
+from .passes import EXTRA_PASSES, toggle_owner
 
 ENGINE = LightcutsRenderEngine.bl_idname
 
@@ -88,10 +88,15 @@ class LIGHTCUTS_VIEWLAYER_PT_passes(LightcutsPanel, bpy.types.Panel):
         layout = self.layout
         layout.use_property_split = True
         layout.use_property_decorate = False
-        settings = context.view_layer.lightcuts
         col = layout.column(heading="Include", align=True)
+        drawn = set()
         for p in EXTRA_PASSES:
-            col.prop(settings, p.prop)
+            owner, attr = toggle_owner(context.view_layer, p)
+            if owner is None or (p.prop in drawn):
+                continue
+            drawn.add(p.prop)
+            text = "Denoising Data" if p.prop.endswith("denoising_store_passes") else p.name
+            col.prop(owner, attr, text=text)
 
 
 classes = (LIGHTCUTS_RENDER_PT_settings, LIGHTCUTS_RENDER_PT_indirect, LIGHTCUTS_VIEWLAYER_PT_passes)

@@ -81,8 +81,15 @@ class RenderSettings:
     vpl_count: int = 0
     indirect_bounces: int = 4
     vpl_clamp: float = 0.0
+    # Data passes from the primary hits (aovs.py: "depth", "mist", "normal",
+    # ...), and the mist pass's settings (aovs.MistSettings; None = Blender's
+    # defaults).
+    aovs: tuple = ()
+    mist: object = None
 
     def validate(self) -> "RenderSettings":
+        from .aovs import check_names
+        self.aovs = check_names(self.aovs)
         if not (self.error >= 0 and math.isfinite(self.error)):
             raise ValueError(f"error must be a finite number >= 0, got {self.error}")
         if self.max_cut < 1:
@@ -138,6 +145,8 @@ class RenderResult:
     indirect: np.ndarray | None = None
     # What the user should know (e.g. worker processes failed: threads used)
     warnings: list = dataclasses.field(default_factory=list)
+    # aovs.AOVImages of settings.aovs (None when none asked)
+    aovs: object = None
 
     @property
     def direct(self) -> np.ndarray:
@@ -444,6 +453,11 @@ class Renderer:
         result = RenderResult(radiance, alpha, cut_size, shadow_rays, error_bound, {}, block_size=block_size,
                               indirect=indirect)
         sample_xy = np.stack([np.repeat(xs, spp)[hit], np.repeat(ys, spp)[hit]], axis=1)
+        if settings.aovs:  # data passes of the primary hits (aovs.py)
+            from .aovs import resolve_aovs, sample_aovs
+            with timer("camera_rays"):
+                result.aovs = resolve_aovs(sample_aovs(scene, settings.aovs, hit, n_samples, hits.tri[hit], points,
+                                                       settings.mist), xs, ys, spp, weights, (h, w))
 
         # Tiles: runs of equal tile id; the shading points of a tile are the
         # hits among its samples (hit is sorted, samples are in tile order).

@@ -64,7 +64,13 @@ _OPTIONAL_MATERIAL_ARRAYS = {
     "mat_transmission": (np.float32, ("M", 3), 0.0),
     "mat_ior": (np.float32, ("M",), 1.5),
     "mat_transmission_reflection": (np.float32, ("M", 3), 0.0),
+    # Blender's material pass index (the Material Index pass, aovs.py)
+    "mat_pass_index": (np.int32, ("M",), 0),
 }
+# Objects, for the Object Index and Cryptomatte passes (aovs.py): absent = one
+# unnamed object of pass index 0 holding every triangle.
+#   tri_object (T,) int32 index into object_names / object_pass_index
+#   object_names: tuple of str (O), object_pass_index (O,) int32
 
 
 def _empty(*shape):
@@ -116,6 +122,12 @@ class Scene:
     mat_transmission: np.ndarray | None = None  # (M,3) delta refraction weight
     mat_ior: np.ndarray | None = None           # (M,) index of refraction >= 1
     mat_transmission_reflection: np.ndarray | None = None  # (M,3) its Fresnel reflection's weight
+    mat_pass_index: np.ndarray | None = None    # (M,) int32 Blender pass index
+    # Objects (the Object Index and Cryptomatte passes); None / () = one
+    # unnamed object holding every triangle.
+    tri_object: np.ndarray | None = None        # (T,) int32 into object_names
+    object_names: tuple = ()
+    object_pass_index: np.ndarray | None = None  # (O,) int32
 
     # -- convenience -------------------------------------------------------
     @property
@@ -198,6 +210,7 @@ class Scene:
             if not np.all(np.isfinite(arr)):
                 raise SceneError(f"{name}: non-finite value (NaN or inf)")
             setattr(self, name, arr)
+        self._validate_objects()
         if np.any((self.mat_alpha < 0) | (self.mat_alpha > 1)):
             raise SceneError("mat_alpha: must lie in [0, 1]")
         if np.any(self.mat_ior < 1):
@@ -260,6 +273,27 @@ class Scene:
             raise SceneError("camera_to_world: the camera matrix is singular")
         return self
 
+    def _validate_objects(self) -> None:
+        """tri_object / object_names / object_pass_index: defaults when
+        absent, shapes and index ranges checked."""
+        t = np.asarray(self.tri_vertices).shape[0]
+        names = tuple(str(n) for n in self.object_names) or ("",)
+        self.object_names = names
+        for name, rows, fill in (("tri_object", t, 0), ("object_pass_index", len(names), 0)):
+            value = getattr(self, name)
+            if value is None:
+                setattr(self, name, np.full(rows, fill, np.int32))
+                continue
+            try:
+                arr = np.ascontiguousarray(np.asarray(value), dtype=np.int32)
+            except (TypeError, ValueError) as exc:
+                raise SceneError(f"{name}: cannot be read as int32: {exc}") from None
+            if arr.shape != (rows,):
+                raise SceneError(f"{name}: expected shape ({rows},), got {arr.shape}")
+            setattr(self, name, arr)
+        if t and (self.tri_object.min() < 0 or self.tri_object.max() >= len(names)):
+            raise SceneError(f"tri_object: indices must lie in [0, {len(names)}) (object_names)")
+
     # -- degenerate geometry -----------------------------------------------
     def drop_degenerate_triangles(self) -> int:
         """Remove zero-area triangles in place; returns how many were removed."""
@@ -271,6 +305,8 @@ class Scene:
             self.tri_vertices = np.ascontiguousarray(v[keep])
             self.tri_normals = np.ascontiguousarray(self.tri_normals[keep])
             self.tri_material = np.ascontiguousarray(self.tri_material[keep])
+            if self.tri_object is not None:
+                self.tri_object = np.ascontiguousarray(np.asarray(self.tri_object)[keep])
         return removed
 
 
@@ -292,6 +328,9 @@ def save_scene(path: str | os.PathLike, scene: Scene) -> None:
     for name in list(_SCALAR_FIELDS) + list(_OPTIONAL_SCALARS):
         data[name] = np.asarray(getattr(scene, name))
     data["mat_names"] = np.asarray(list(scene.mat_names) or [""] * 0, dtype=str)
+    data["tri_object"] = scene.tri_object
+    data["object_names"] = np.asarray(list(scene.object_names), dtype=str)
+    data["object_pass_index"] = scene.object_pass_index
     data["format"] = np.asarray(SCENE_FORMAT)
     data["version"] = np.asarray(SCENE_VERSION)
     np.savez_compressed(path, **data)
@@ -325,6 +364,10 @@ def load_scene(path: str | os.PathLike) -> Scene:
             if name in npz.files:
                 kwargs[name] = npz[name]
         kwargs["mat_names"] = tuple(str(s) for s in npz["mat_names"]) if "mat_names" in npz.files else ()
+        if "object_names" in npz.files:
+            kwargs["object_names"] = tuple(str(s) for s in npz["object_names"])
+            kwargs["tri_object"] = npz["tri_object"]
+            kwargs["object_pass_index"] = npz["object_pass_index"]
     for name in _SCALAR_FIELDS:
         kwargs[name] = kwargs[name].item()
     return Scene(**kwargs).validate()

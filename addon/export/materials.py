@@ -393,6 +393,7 @@ class MaterialTable:
         self.infos: list[MaterialInfo] = [default_material("Default")]
         self.index_of: dict[int, int] = {}
         self.warnings: list[str] = []
+        self.pass_indices: list[int] = [0]  # Blender's pass_index per material (Material Index pass)
         clear_cache()
 
     def index(self, material) -> int:
@@ -406,6 +407,7 @@ class MaterialTable:
             self.warnings.extend(warnings)
             idx = len(self.infos)
             self.infos.append(info)
+            self.pass_indices.append(int(getattr(material, "pass_index", 0)))
             self.index_of[key] = idx
         return idx
 

@@ -48,6 +48,11 @@ class MeshExport:
     tri_material: np.ndarray  # (T,) int32 into the MaterialTable
     warnings: list
     stats: dict
+    # The object of each triangle (the Object Index and Cryptomatte passes):
+    # (T,) int32 into object_names / object_pass_index (O,) int32.
+    tri_object: np.ndarray | None = None
+    object_names: tuple = ()
+    object_pass_index: np.ndarray | None = None
 
 
 def _tessellate(loop_start: np.ndarray, loop_total: np.ndarray, positions: np.ndarray,
@@ -294,6 +299,7 @@ def export_meshes(depsgraph, material_table) -> MeshExport:
     cache: dict = {}  # geometry key -> LocalMesh or None
     groups: dict = {}  # geometry key -> [matrices], [slot maps]
     slot_maps: dict = {}
+    objects: dict = {}  # object name -> (index, pass index)
     stats = {"instances": 0, "skipped_non_finite": 0, "skipped_singular": 0,
              "types": {}}
 
@@ -347,9 +353,10 @@ def export_meshes(depsgraph, material_table) -> MeshExport:
             mats = [material_table.index(s.material) for s in ob.material_slots]
             slot_map = np.array(mats or [0], np.int32)
             slot_maps[map_key] = slot_map
-        group = groups.setdefault(key, ([], []))
+        group = groups.setdefault(key, ([], [], []))
         group[0].append(matrix)
         group[1].append(slot_map)
+        group[2].append(_object_id(objects, inst, ob))
         stats["instances"] += 1
 
     # Meshes drawn once: one batch, transformed per vertex before
@@ -357,7 +364,7 @@ def export_meshes(depsgraph, material_table) -> MeshExport:
     # space, then each instance transformed (grouped numpy).
     single = [key for key, g in groups.items() if len(g[0]) == 1]
     multi = [key for key, g in groups.items() if len(g[0]) > 1]
-    parts_v, parts_n, parts_m = [], [], []
+    parts_v, parts_n, parts_m, parts_o = [], [], [], []
     degenerate = 0
     if single:
         raws = [cache[key] for key in single]
@@ -372,6 +379,7 @@ def export_meshes(depsgraph, material_table) -> MeshExport:
         parts_v.append(v)
         parts_n.append(n)
         parts_m.append(flat_maps[map_off[mesh_index] + slot].astype(np.int32))
+        parts_o.append(np.array([groups[key][2][0] for key in single], np.int32)[mesh_index])
         degenerate += dropped
     locals_ = {key: local_mesh(cache[key]) for key in multi}
     multi = [key for key in multi if locals_[key] is not None]
@@ -396,6 +404,7 @@ def export_meshes(depsgraph, material_table) -> MeshExport:
                     out_m[i] = slot_map[np.clip(local.slot, 0, slot_map.shape[0] - 1)]
             offset += k * t
             degenerate += local.degenerate * k
+            parts_o.append(np.repeat(np.array(groups[key][2], np.int32), t))
         parts_v.append(mv)
         parts_n.append(mn)
         parts_m.append(mm)
@@ -403,11 +412,30 @@ def export_meshes(depsgraph, material_table) -> MeshExport:
         tri_vertices = np.concatenate(parts_v) if len(parts_v) > 1 else parts_v[0]
         tri_normals = np.concatenate(parts_n) if len(parts_n) > 1 else parts_n[0]
         tri_material = np.concatenate(parts_m) if len(parts_m) > 1 else parts_m[0]
+        tri_object = np.concatenate(parts_o).astype(np.int32)
     else:
         tri_vertices = np.zeros((0, 3, 3), np.float32)
         tri_normals = np.zeros((0, 3, 3), np.float32)
         tri_material = np.zeros(0, np.int32)
+        tri_object = np.zeros(0, np.int32)
     stats["triangles"] = int(tri_vertices.shape[0])
     stats["degenerate"] = degenerate
     stats["unique_meshes"] = sum(1 for v in cache.values() if v is not None)
-    return MeshExport(tri_vertices, tri_normals, tri_material, warnings, stats)
+    names = tuple(sorted(objects, key=lambda n: objects[n][0]))
+    return MeshExport(tri_vertices, tri_normals, tri_material, warnings, stats, tri_object, names,
+                      np.array([objects[n][1] for n in names], np.int32))
+
+
+def _object_id(objects: dict, inst, ob) -> int:
+    """Index of the instance's object in ``objects`` (name -> (index, pass
+    index)), added on first sight. An instance is named by its object, as
+    Cycles' Cryptomatte names it; its pass index is the object's, or the
+    instancer's when the object's is 0."""
+    name = ob.name
+    if name not in objects:
+        pass_index = int(getattr(ob, "pass_index", 0))
+        parent = getattr(inst, "parent", None) if getattr(inst, "is_instance", False) else None
+        if pass_index == 0 and parent is not None:
+            pass_index = int(getattr(parent, "pass_index", 0))
+        objects[name] = (len(objects), pass_index)
+    return objects[name][0]

@@ -143,6 +143,10 @@ def _export_scene(depsgraph, settings, width, height, warnings) -> ExportResult:
                                np.float32).reshape(3),
         mat_names=mat_names,
         **materials.surface_arrays(),
+        mat_pass_index=np.array(materials.pass_indices, np.int32),
+        tri_object=meshes.tri_object,
+        object_names=meshes.object_names,
+        object_pass_index=meshes.object_pass_index,
         **camera_fields,
         **fields,
     )

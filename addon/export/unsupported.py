@@ -31,16 +31,11 @@ light export.
 from __future__ import annotations
 
 # Blender passes (view_layer attribute -> pass name) that Lightcuts does not
-# produce; a pass it produces is removed from this table when it lands.
+# produce (those it produces are in passes.py: Depth, Mist, Position, Normal,
+# Object Index, Material Index, Denoising Data but its Denoising Depth).
 UNSUPPORTED_PASSES = (
-    ("use_pass_z", "Z"),
-    ("use_pass_mist", "Mist"),
-    ("use_pass_normal", "Normal"),
-    ("use_pass_position", "Position"),
     ("use_pass_vector", "Vector"),
     ("use_pass_uv", "UV"),
-    ("use_pass_object_index", "Object Index"),
-    ("use_pass_material_index", "Material Index"),
     ("use_pass_diffuse_direct", "Diffuse Direct"),
     ("use_pass_diffuse_indirect", "Diffuse Indirect"),
     ("use_pass_diffuse_color", "Diffuse Color"),
@@ -63,7 +58,6 @@ UNSUPPORTED_PASSES = (
 )
 # view_layer.cycles attribute -> pass name
 UNSUPPORTED_CYCLES_PASSES = (
-    ("denoising_store_passes", "Denoising Data"),
     ("use_pass_shadow_catcher", "Shadow Catcher"),
     ("use_pass_volume_direct", "Volume Direct"),
     ("use_pass_volume_indirect", "Volume Indirect"),

@@ -45,7 +45,8 @@ def rendered_exr(empty_scene, tmp_path):
     vl = scene.view_layers[0].lightcuts
     from lightcuts_addon.passes import EXTRA_PASSES
     for pdef in EXTRA_PASSES:
-        setattr(vl, pdef.prop, True)
+        if not pdef.blender_toggle:
+            setattr(vl, pdef.prop, True)
     settings = scene.render.image_settings
     settings.media_type = 'MULTI_LAYER_IMAGE'
     settings.file_format = 'OPEN_EXR_MULTILAYER'

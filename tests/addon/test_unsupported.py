@@ -158,14 +158,14 @@ def _set_volume_object(scene):
     return ("Cloud", "VOLUME")
 
 
-def _set_pass_normal(scene):
+def _set_pass_vector(scene):
     bpy.context.view_layer.use_pass_vector = True
     return ("Vector", "pass")
 
 
-def _set_denoising_data(scene):
-    bpy.context.view_layer.cycles.denoising_store_passes = True
-    return ("Denoising Data", "pass")
+def _set_shadow_catcher_pass(scene):
+    bpy.context.view_layer.cycles.use_pass_shadow_catcher = True
+    return ("Shadow Catcher", "pass")
 
 
 KINDS = {f.__name__[5:]: f for f in (
@@ -173,7 +173,7 @@ KINDS = {f.__name__[5:]: f for f in (
     _set_shadow_visibility, _set_glossy_visibility, _set_light_diffuse_visibility, _set_light_seen,
     _set_diffuse_visibility_indirect, _set_light_group, _set_view_layer_light_groups, _set_motion_blur,
     _set_dof, _set_panoramic, _set_collection_holdout, _set_volume_material, _set_world_volume,
-    _set_displacement, _set_hair, _set_volume_object, _set_pass_normal, _set_denoising_data)}
+    _set_displacement, _set_hair, _set_volume_object, _set_pass_vector, _set_shadow_catcher_pass)}
 
 
 def test_plain_scene_has_no_warnings(empty_scene):
