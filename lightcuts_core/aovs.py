@@ -112,7 +112,7 @@ def sample_aovs(scene, names, hit: np.ndarray, n_samples: int, tri: np.ndarray, 
         elif name == "position":
             values[hit] = points.position
         elif name == "object_index":
-            values[hit, 0] = scene.object_pass_index[scene.tri_object[tri]]
+            values[hit, 0] = scene.object_pass_index_of(tri)
         elif name == "material_index":
             values[hit, 0] = scene.mat_pass_index[scene.tri_material[tri]]
         elif name == "albedo":

@@ -210,7 +210,6 @@ class Scene:
             if not np.all(np.isfinite(arr)):
                 raise SceneError(f"{name}: non-finite value (NaN or inf)")
             setattr(self, name, arr)
-        self._validate_objects()
         if np.any((self.mat_alpha < 0) | (self.mat_alpha > 1)):
             raise SceneError("mat_alpha: must lie in [0, 1]")
         if np.any(self.mat_ior < 1):
@@ -235,6 +234,7 @@ class Scene:
 
         if self.n_triangles == 0:
             raise SceneError("tri_vertices: the scene has no triangles")
+        self._validate_objects()
         m = self.mat_diffuse.shape[0]
         if m == 0:
             raise SceneError("mat_diffuse: the scene has no materials")
@@ -274,16 +274,18 @@ class Scene:
         return self
 
     def _validate_objects(self) -> None:
-        """tri_object / object_names / object_pass_index: defaults when
-        absent, shapes and index ranges checked."""
+        """tri_object / object_names / object_pass_index: shapes and index
+        ranges checked; None stays None (one object, pass index 0: see
+        object_pass_index_of), so that triangles may change afterwards."""
         t = np.asarray(self.tri_vertices).shape[0]
-        names = tuple(str(n) for n in self.object_names) or ("",)
+        names = tuple(str(n) for n in self.object_names)
         self.object_names = names
-        for name, rows, fill in (("tri_object", t, 0), ("object_pass_index", len(names), 0)):
+        if self.tri_object is None and self.object_pass_index is None:
+            return
+        if self.tri_object is None or self.object_pass_index is None:
+            raise SceneError("tri_object and object_pass_index: give both or neither")
+        for name, rows in (("tri_object", t), ("object_pass_index", len(names))):
             value = getattr(self, name)
-            if value is None:
-                setattr(self, name, np.full(rows, fill, np.int32))
-                continue
             try:
                 arr = np.ascontiguousarray(np.asarray(value), dtype=np.int32)
             except (TypeError, ValueError) as exc:
@@ -293,6 +295,13 @@ class Scene:
             setattr(self, name, arr)
         if t and (self.tri_object.min() < 0 or self.tri_object.max() >= len(names)):
             raise SceneError(f"tri_object: indices must lie in [0, {len(names)}) (object_names)")
+
+    def object_pass_index_of(self, tri: np.ndarray) -> np.ndarray:
+        """Blender pass index of the objects of triangles ``tri`` (0 without
+        objects)."""
+        if self.tri_object is None:
+            return np.zeros(np.shape(tri), np.int32)
+        return self.object_pass_index[self.tri_object[tri]]
 
     # -- degenerate geometry -----------------------------------------------
     def drop_degenerate_triangles(self) -> int:
@@ -328,9 +337,10 @@ def save_scene(path: str | os.PathLike, scene: Scene) -> None:
     for name in list(_SCALAR_FIELDS) + list(_OPTIONAL_SCALARS):
         data[name] = np.asarray(getattr(scene, name))
     data["mat_names"] = np.asarray(list(scene.mat_names) or [""] * 0, dtype=str)
-    data["tri_object"] = scene.tri_object
-    data["object_names"] = np.asarray(list(scene.object_names), dtype=str)
-    data["object_pass_index"] = scene.object_pass_index
+    if scene.tri_object is not None:
+        data["tri_object"] = scene.tri_object
+        data["object_names"] = np.asarray(list(scene.object_names), dtype=str)
+        data["object_pass_index"] = scene.object_pass_index
     data["format"] = np.asarray(SCENE_FORMAT)
     data["version"] = np.asarray(SCENE_VERSION)
     np.savez_compressed(path, **data)
@@ -364,7 +374,7 @@ def load_scene(path: str | os.PathLike) -> Scene:
             if name in npz.files:
                 kwargs[name] = npz[name]
         kwargs["mat_names"] = tuple(str(s) for s in npz["mat_names"]) if "mat_names" in npz.files else ()
-        if "object_names" in npz.files:
+        if "tri_object" in npz.files:
             kwargs["object_names"] = tuple(str(s) for s in npz["object_names"])
             kwargs["tri_object"] = npz["tri_object"]
             kwargs["object_pass_index"] = npz["object_pass_index"]

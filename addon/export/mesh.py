@@ -390,7 +390,7 @@ def export_meshes(depsgraph, material_table) -> MeshExport:
         mm = np.empty(total_multi, np.int32)
         offset = 0
         for key in multi:
-            matrices, maps = groups[key]
+            matrices, maps, _objects = groups[key]
             local = locals_[key]
             t = local.n_triangles
             k = len(matrices)

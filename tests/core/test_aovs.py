@@ -92,7 +92,8 @@ def test_unknown_aov_is_an_error():
 
 def test_object_fields_default_validate_and_round_trip(tmp_path):
     scene = testscenes.tiny_scene(8, 6)
-    assert scene.object_names == ("",) and np.all(scene.tri_object == 0)
+    assert scene.object_names == () and scene.tri_object is None
+    assert np.all(scene.object_pass_index_of(np.arange(6)) == 0)
     assert np.all(scene.mat_pass_index == 0)
     scene = _looking_down()
     path = tmp_path / "s.npz"
