@@ -5,6 +5,13 @@ Conventions (docs/ARCHITECTURE.md): the camera looks down its local -Z with
 +Y up; ``camera_fov`` spans the larger image dimension; ``camera_shift`` is in
 units of the larger dimension (Blender's shift_x/shift_y); pixel rows count
 from the top.
+
+A scene may instead carry its camera as a pair of matrices in Blender's
+convention (``camera_view_matrix`` world -> view, ``camera_window_matrix``
+view -> clip, as a 3D viewport's ``RegionView3D`` holds them): the rays are
+then those of ``bpy_extras.view3d_utils.region_2d_to_vector_3d`` /
+``region_2d_to_origin_3d`` through the pixel (``matrix_rays``). F12 renders
+keep the fov/shift form above.
 """
 
 from __future__ import annotations
@@ -64,6 +71,9 @@ def generate_rays(scene, px: np.ndarray, py: np.ndarray):
 
     Returns origin (R,3) float32 and unit direction (R,3) float32 in world
     space."""
+    if getattr(scene, "camera_window_matrix", None) is not None:
+        return matrix_rays(scene.camera_view_matrix, scene.camera_window_matrix, scene.width,
+                           scene.height, px, py)
     w, h = scene.width, scene.height
     d = max(w, h)
     # Image plane coordinates in units of the larger dimension, shifted.
@@ -91,6 +101,58 @@ def region_pixels(x0: int, y0: int, x1: int, y1: int) -> np.ndarray:
     top), (Q,2) int64 in row order: the ``pixels`` of a render border."""
     ys, xs = np.mgrid[int(y0):int(y1), int(x0):int(x1)]
     return np.stack([xs.ravel(), ys.ravel()], axis=1).astype(np.int64)
+
+
+def is_perspective(window_matrix) -> bool:
+    """A perspective projection has clip w = -z_view (last row 0 0 -1 0); an
+    orthographic one keeps w = 1 (last row 0 0 0 1)."""
+    return abs(float(np.asarray(window_matrix)[3, 3])) < 0.5
+
+
+def matrix_clip_range(window_matrix) -> tuple[float, float]:
+    """(near, far) distances of a perspective window matrix's clip planes
+    along the view axis: z_ndc = (P22 z + P23) / -z is -1 at z = -near and +1
+    at z = -far, so near = P23 / (P22 - 1), far = P23 / (P22 + 1)."""
+    p = np.asarray(window_matrix, np.float64)
+    return float(p[2, 3] / (p[2, 2] - 1.0)), float(p[2, 3] / (p[2, 2] + 1.0))
+
+
+def matrix_rays(view_matrix, window_matrix, width: int, height: int, px: np.ndarray, py: np.ndarray):
+    """Rays of a camera given as Blender's view (world -> view) and window
+    (view -> clip) matrices through image positions (px, py) in pixels
+    (x from the left edge, y down from the top edge) of a width x height
+    image covering clip space [-1, 1]^2.
+
+    As ``bpy_extras.view3d_utils``: with NDC (dx, dy) = (2 px / w - 1,
+    1 - 2 py / h) and persinv = (window @ view)^-1,
+    - perspective: origin = the eye (view^-1 translation), direction =
+      normalize(persinv (dx, dy, -0.5, 1) / w - eye);
+    - orthographic: direction = -(view^-1 column 2), origin = persinv
+      (dx, dy, -1, 1), the point on the near clip plane (Blender's
+      region_2d_to_origin_3d puts it elsewhere on the same line).
+    Returns origin (R,3) float32, unit direction (R,3) float32."""
+    view = np.asarray(view_matrix, np.float64)
+    window = np.asarray(window_matrix, np.float64)
+    persinv = np.linalg.inv(window @ view)
+    viewinv = np.linalg.inv(view)
+    dx = 2.0 * np.asarray(px, np.float64) / width - 1.0
+    dy = 1.0 - 2.0 * np.asarray(py, np.float64) / height
+    n = dx.shape[0]
+    if is_perspective(window):
+        z = -0.5
+        # homogeneous unprojection of (dx, dy, z, 1): p = persinv @ ndc
+        p = (persinv[:3, 0] * dx[:, None] + persinv[:3, 1] * dy[:, None]
+             + (persinv[:3, 2] * z + persinv[:3, 3]))
+        w = persinv[3, 0] * dx + persinv[3, 1] * dy + persinv[3, 2] * z + persinv[3, 3]
+        direction = p / w[:, None] - viewinv[:3, 3]
+        direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+        origin = np.broadcast_to(viewinv[:3, 3], (n, 3))
+    else:
+        axis = -viewinv[:3, 2]
+        direction = np.broadcast_to(axis / np.linalg.norm(axis), (n, 3))
+        origin = (persinv[:3, 0] * dx[:, None] + persinv[:3, 1] * dy[:, None]
+                  + (persinv[:3, 3] - persinv[:3, 2]))  # z_ndc = -1 (w = 1)
+    return np.ascontiguousarray(origin, np.float32), np.ascontiguousarray(direction, np.float32)
 
 
 def look_at(eye, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:

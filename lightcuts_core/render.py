@@ -15,7 +15,7 @@ from .camera import filter_weights, generate_rays, sample_offsets
 from .cancel import Cancelled
 from .lightcuts import LightForest
 from .raytrace import Tracer, default_threads
-from .scene import Scene, face_normals
+from .scene import Scene, face_normals, with_camera
 from .shading import ShadingPoints, luminance
 from .shadow import shadow_offset
 from .surface import SurfaceHit, evaluate_surface
@@ -325,6 +325,34 @@ class Renderer:
     def close(self):
         self.tracer.close()
 
+    # -- the viewport (progressive.py): one BVH for many views and edits -------
+    def set_view(self, camera: Scene) -> None:
+        """Render through ``camera``'s camera and resolution from now on
+        (scene.CAMERA_FIELDS). The BVH, the light forest, the VPLs and the
+        preprocesses are kept: none depends on the view."""
+        for setup in self._setups.values():
+            setup.scene = with_camera(setup.scene, camera)
+        self.scene = self._setups[None].scene
+
+    def update_scene(self, scene: Scene) -> bool:
+        """The same triangles with new materials and/or lights. The BVH is
+        kept; the light forest is rebuilt only when the lights changed; the
+        VPLs and the preprocesses (they depend on both) are dropped.
+        Returns True when the forest was rebuilt."""
+        scene = scene.validate()
+        if not np.array_equal(scene.tri_vertices, self.scene.tri_vertices):
+            raise ValueError("Renderer.update_scene keeps the BVH: the triangles must not change "
+                             "(build a new Renderer)")
+        lights = [f.name for f in dataclasses.fields(Scene)
+                  if f.name.startswith(("omni_", "oriented_", "directional_"))] + ["n_vpl", "vpl_clamp"]
+        changed = any(not np.array_equal(getattr(scene, f), getattr(self.scene, f)) for f in lights)
+        if changed:
+            with PhaseTimer(self.timings)("tree_build"):
+                self.forest = LightForest.build(scene, seed=self.seed)
+        self.scene = scene
+        self._setups = {None: LightSetup(scene, self.forest)}
+        return changed
+
     def _run_in_threads(self, tiles, shade, tile_done, should_stop):
         """Refine `tiles` (indices) in self.threads threads, in order, until
         should_stop(); shade(i) -> (i, CutResult), tile_done(i, result)."""
@@ -342,8 +370,11 @@ class Renderer:
                     break
                 finished, pending = wait(pending, return_when=FIRST_COMPLETED)
                 for f in finished:
-                    tile_done(*f.result())
+                    if not f.cancelled():
+                        tile_done(*f.result())
                 stopped = stopped or should_stop()  # (submit nothing more; running tiles finish)
+                if stopped:  # tiles queued but not started are dropped
+                    pending = {f for f in pending if not f.cancel()}
 
     def _run_in_workers(self, setup, visibility, full_visibility, tile_task, n_tiles, tile_done, should_stop):
         """Refine the tiles in the shared pool of self.threads worker

@@ -71,6 +71,9 @@ _OPTIONAL_MATERIAL_ARRAYS = {
 # unnamed object of pass index 0 holding every triangle.
 #   tri_object (T,) int32 index into object_names / object_pass_index
 #   object_names: tuple of str (O), object_pass_index (O,) int32
+# The camera as a viewport's matrices (camera.matrix_rays), optional: None =
+# the fov/shift camera above (F12 renders). Saved when present.
+_OPTIONAL_CAMERA_MATRICES = ("camera_view_matrix", "camera_window_matrix")
 
 
 def _empty(*shape):
@@ -128,6 +131,12 @@ class Scene:
     tri_object: np.ndarray | None = None        # (T,) int32 into object_names
     object_names: tuple = ()
     object_pass_index: np.ndarray | None = None  # (O,) int32
+    # The camera as Blender's view (world -> view) and window (view -> clip)
+    # matrices of a 3D viewport (camera.matrix_rays), both or neither; None =
+    # the camera_fov / camera_ortho_scale / camera_shift camera above. With
+    # them camera_type must match the window matrix (perspective or not).
+    camera_view_matrix: np.ndarray | None = None    # (4,4) float64
+    camera_window_matrix: np.ndarray | None = None  # (4,4) float64
 
     # -- convenience -------------------------------------------------------
     @property
@@ -271,6 +280,7 @@ class Scene:
         rot = self.camera_to_world[:3, :3]
         if abs(np.linalg.det(rot)) < 1e-12:
             raise SceneError("camera_to_world: the camera matrix is singular")
+        self._validate_camera_matrices()
         return self
 
     def _validate_objects(self) -> None:
@@ -303,6 +313,30 @@ class Scene:
             return np.zeros(np.shape(tri), np.int32)
         return self.object_pass_index[self.tri_object[tri]]
 
+    def _validate_camera_matrices(self) -> None:
+        present = [getattr(self, name) is not None for name in _OPTIONAL_CAMERA_MATRICES]
+        if not any(present):
+            return
+        if not all(present):
+            raise SceneError("camera_view_matrix/camera_window_matrix: give both matrices or neither")
+        for name in _OPTIONAL_CAMERA_MATRICES:
+            try:
+                arr = np.ascontiguousarray(np.asarray(getattr(self, name)), dtype=np.float64)
+            except (TypeError, ValueError) as exc:
+                raise SceneError(f"{name}: cannot be read as float64: {exc}") from None
+            if arr.shape != (4, 4):
+                raise SceneError(f"{name}: expected shape (4, 4), got {arr.shape}")
+            if not np.all(np.isfinite(arr)):
+                raise SceneError(f"{name}: non-finite value (NaN or inf)")
+            setattr(self, name, arr)
+        if abs(np.linalg.det(self.camera_window_matrix @ self.camera_view_matrix)) < 1e-300:
+            raise SceneError("camera_window_matrix: the view projection is singular")
+        from .camera import is_perspective
+        want = "PERSP" if is_perspective(self.camera_window_matrix) else "ORTHO"
+        if self.camera_type != want:
+            raise SceneError(f"camera_type: {self.camera_type!r} but camera_window_matrix is "
+                             f"{'a perspective' if want == 'PERSP' else 'an orthographic'} projection")
+
     # -- degenerate geometry -----------------------------------------------
     def drop_degenerate_triangles(self) -> int:
         """Remove zero-area triangles in place; returns how many were removed."""
@@ -323,6 +357,16 @@ def _fmt(pattern) -> str:
     return "(" + ", ".join(str(p) for p in pattern) + ")"
 
 
+CAMERA_FIELDS = ("camera_to_world", "camera_type", "camera_fov", "camera_ortho_scale", "camera_shift",
+                 "width", "height", "clip_start", "clip_end") + _OPTIONAL_CAMERA_MATRICES
+
+
+def with_camera(scene: Scene, camera: Scene) -> Scene:
+    """A shallow copy of ``scene`` (the same arrays) seen through ``camera``'s
+    camera and resolution (CAMERA_FIELDS)."""
+    return dataclasses.replace(scene, **{name: getattr(camera, name) for name in CAMERA_FIELDS})
+
+
 def face_normals(tri_vertices: np.ndarray) -> np.ndarray:
     """Unit geometric normals (T,3) of triangles (T,3,3); zero for degenerate."""
     n = np.cross(tri_vertices[:, 1] - tri_vertices[:, 0], tri_vertices[:, 2] - tri_vertices[:, 0])
@@ -336,6 +380,9 @@ def save_scene(path: str | os.PathLike, scene: Scene) -> None:
     data = {name: getattr(scene, name) for name in list(_ARRAY_FIELDS) + list(_OPTIONAL_MATERIAL_ARRAYS)}
     for name in list(_SCALAR_FIELDS) + list(_OPTIONAL_SCALARS):
         data[name] = np.asarray(getattr(scene, name))
+    for name in _OPTIONAL_CAMERA_MATRICES:
+        if getattr(scene, name) is not None:
+            data[name] = getattr(scene, name)
     data["mat_names"] = np.asarray(list(scene.mat_names) or [""] * 0, dtype=str)
     if scene.tri_object is not None:
         data["tri_object"] = scene.tri_object
@@ -370,7 +417,7 @@ def load_scene(path: str | os.PathLike) -> Scene:
             kwargs[name] = npz[name]
         for name, default in _OPTIONAL_SCALARS.items():
             kwargs[name] = npz[name].item() if name in npz.files else default
-        for name in _OPTIONAL_MATERIAL_ARRAYS:
+        for name in list(_OPTIONAL_MATERIAL_ARRAYS) + list(_OPTIONAL_CAMERA_MATRICES):
             if name in npz.files:
                 kwargs[name] = npz[name]
         kwargs["mat_names"] = tuple(str(s) for s in npz["mat_names"]) if "mat_names" in npz.files else ()

@@ -1,0 +1,257 @@
+"""Progressive rendering for interactive views (Blender's viewport).
+
+A ``ProgressiveSession`` renders one scene through one camera in a
+background thread as a sequence of passes of increasing resolution: every
+``stride``-th pixel of the view first (an image of ceil(W/s) x ceil(H/s)
+pixels through the same camera, so the whole view appears at once), then
+finer strides, the last pass at full resolution (stride 1). Each finished
+pass replaces ``latest``; ``on_pass(pass_)`` is called from the session's
+thread when one is ready (the add-on asks Blender to redraw there).
+
+Any change restarts it from the coarsest pass: ``set_camera`` (the view
+moved, the region was resized), ``update_scene`` (new materials or lights:
+the BVH is kept and the light forest rebuilt only when the lights changed,
+``Renderer.update_scene``), ``update_scene(..., geometry=True)`` (the
+triangles changed: a new BVH), ``set_settings``. A pass renders in bands of
+whole tile rows (about BAND_PIXELS each, one ``Renderer.render`` call with
+``pixels``), so a change or ``stop()`` waits for at most one band's camera
+rays and the tiles running in the threads (queued tiles are dropped): a
+stop takes 0.1-0.3 s with the viewport's 32 px tiles (more on a machine
+busy with other work).
+
+What the passes render with: the given ``RenderSettings`` for the last,
+full-resolution pass (its tiles are those of one whole render, so with one
+sample per pixel it equals ``render.render`` of the same scene and settings
+pixel for pixel; with several the samples are jittered per band), the same settings in threads for the coarse passes (worker
+processes would receive the whole scene for each small image). The
+visibility grid (a view-independent preprocess of seconds) is never built
+here: a session renders without it so that no preprocess delays the first
+image.
+
+``stats`` counts ``bvh_builds``, ``forest_builds``, ``passes`` and
+``restarts`` (the tests check that moving a light rebuilds no BVH).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import threading
+import time
+from typing import Callable
+
+import numpy as np
+
+from .render import RenderSettings, Renderer
+from .scene import Scene, with_camera
+
+# Coarse to fine; the first pass of the conference room at 960x540
+# (tools/bench/bench_viewport.py) takes ~0.1 s at stride 8.
+DEFAULT_STRIDES = (8, 4, 2, 1)
+# Pixels rendered per call of Renderer.render (one band of tile rows).
+BAND_PIXELS = 1 << 15
+
+
+@dataclasses.dataclass
+class Pass:
+    """A finished pass. image (h, w, 4) float32 RGBA, linear scene-referred
+    radiance, row 0 at the top; (h, w) = ceil(view size / stride)."""
+
+    image: np.ndarray
+    stride: int
+    index: int          # 0 = the first pass after a (re)start
+    generation: int     # changes (restarts) before this pass
+    final: bool         # stride 1: the full-resolution image
+    seconds: float      # from the (re)start to this pass
+
+
+def pass_camera(scene: Scene, stride: int) -> Scene:
+    """``scene`` seen through its own camera at 1/stride of its resolution
+    (at least 1 x 1 pixel)."""
+    w = max(1, math.ceil(scene.width / stride))
+    h = max(1, math.ceil(scene.height / stride))
+    return dataclasses.replace(scene, width=w, height=h)
+
+
+class ProgressiveSession:
+    """Renders ``scene`` progressively in a background thread (module
+    docstring). ``strides``: coarse to fine, ending with 1."""
+
+    def __init__(self, scene: Scene, settings: RenderSettings | None = None,
+                 strides: tuple = DEFAULT_STRIDES, on_pass: Callable[[Pass], None] | None = None,
+                 renderer_factory: Callable[..., Renderer] = Renderer):
+        strides = tuple(int(s) for s in strides)
+        if not strides or strides[-1] != 1 or any(s < 1 for s in strides):
+            raise ValueError(f"strides must be >= 1 and end with 1 (full resolution), got {strides}")
+        self.strides = strides
+        self.on_pass = on_pass
+        self._renderer_factory = renderer_factory
+        self._cv = threading.Condition()
+        # What the thread renders next (guarded by _cv).
+        self._scene = scene.validate()
+        self._settings = (settings or RenderSettings()).validate()
+        self._geometry_dirty = True
+        self._scene_dirty = False
+        self._generation = 0
+        self._rendered = -1       # generation whose passes are all done
+        self._stopping = False
+        self._latest: Pass | None = None
+        self.error: BaseException | None = None
+        self.stats = {"bvh_builds": 0, "forest_builds": 0, "passes": 0, "restarts": 0}
+        self._thread = threading.Thread(target=self._run, name="lightcuts-progressive", daemon=True)
+
+    # -- control (any thread) --------------------------------------------------
+    def start(self) -> "ProgressiveSession":
+        self._thread.start()
+        return self
+
+    def set_camera(self, camera: Scene) -> None:
+        """A new view: ``camera``'s camera fields and resolution
+        (scene.CAMERA_FIELDS). Restarts."""
+        with self._cv:
+            self._scene = with_camera(self._scene, camera)
+            self._restart()
+
+    def update_scene(self, scene: Scene, geometry: bool = False) -> None:
+        """New scene data (its camera included). geometry: the triangles
+        changed (a new BVH); otherwise only materials, lights or the camera
+        (the BVH is kept). Restarts."""
+        scene = scene.validate()
+        with self._cv:
+            self._scene = scene
+            self._geometry_dirty |= bool(geometry)
+            self._scene_dirty = True
+            self._restart()
+
+    def set_settings(self, settings: RenderSettings) -> None:
+        with self._cv:
+            self._settings = settings.validate()
+            self._restart()
+
+    def stop(self, timeout: float = 0.5) -> bool:
+        """Ask the thread to end and wait up to ``timeout`` s; True when it
+        ended."""
+        with self._cv:
+            self._stopping = True
+            self._cv.notify_all()
+        if self._thread.is_alive():
+            self._thread.join(timeout)
+        return not self._thread.is_alive()
+
+    @property
+    def latest(self) -> Pass | None:
+        """The newest finished pass (of the current or an earlier view)."""
+        return self._latest
+
+    @property
+    def generation(self) -> int:
+        return self._generation
+
+    @property
+    def alive(self) -> bool:
+        return self._thread.is_alive()
+
+    def wait(self, predicate: Callable[[Pass], bool] | None = None, timeout: float = 30.0) -> Pass | None:
+        """Block until the latest pass satisfies ``predicate`` (default: the
+        final pass of the current generation); None on timeout or error."""
+        if predicate is None:
+            predicate = lambda p: p.final and p.generation == self._generation  # noqa: E731
+        end = time.monotonic() + timeout
+        with self._cv:
+            while True:
+                p = self._latest
+                if p is not None and predicate(p):
+                    return p
+                if self.error is not None or not self._thread.is_alive():
+                    return None
+                left = end - time.monotonic()
+                if left <= 0:
+                    return None
+                self._cv.wait(min(left, 0.05))
+
+    def _restart(self) -> None:
+        self._generation += 1
+        self.stats["restarts"] += 1
+        self._cv.notify_all()
+
+    def _changed(self, generation: int) -> bool:
+        return self._stopping or self._generation != generation
+
+    # -- the thread ------------------------------------------------------------
+    def _run(self) -> None:
+        renderer = None
+        try:
+            while True:
+                with self._cv:
+                    while not self._stopping and self._rendered == self._generation:
+                        self._cv.wait()
+                    if self._stopping:
+                        return
+                    generation = self._generation
+                    scene, settings = self._scene, self._settings
+                    geometry, changed = self._geometry_dirty, self._scene_dirty
+                    self._geometry_dirty = self._scene_dirty = False
+                t0 = time.perf_counter()
+                if renderer is None or geometry:
+                    if renderer is not None:
+                        renderer.close()
+                        renderer = None
+                    renderer = self._renderer_factory(scene, threads=settings.threads, seed=settings.seed)
+                    self.stats["bvh_builds"] += 1
+                    self.stats["forest_builds"] += 1
+                elif changed:
+                    if renderer.update_scene(scene):
+                        self.stats["forest_builds"] += 1
+                self._render_passes(renderer, scene, settings, generation, t0)
+                with self._cv:
+                    if self._generation == generation:
+                        self._rendered = generation
+        except BaseException as exc:  # reported through .error; the viewport shows it
+            self.error = exc
+        finally:
+            if renderer is not None:
+                renderer.close()
+            with self._cv:
+                self._cv.notify_all()
+
+    def _render_passes(self, renderer, scene, settings, generation, t0) -> None:
+        cancel = lambda: self._changed(generation)  # noqa: E731
+        for index, stride in enumerate(self.strides):
+            if cancel():
+                return
+            final = stride == 1
+            view = pass_camera(scene, stride)
+            renderer.set_view(view)
+            pass_settings = dataclasses.replace(
+                settings, visibility_grid=False, processes=settings.processes and final)
+            image = self._render_bands(renderer, view, pass_settings, cancel)
+            if image is None or cancel():
+                return
+            done = Pass(image, stride, index, generation, final, time.perf_counter() - t0)
+            with self._cv:
+                if self._generation != generation:
+                    return
+                self._latest = done
+                self.stats["passes"] += 1
+                self._cv.notify_all()
+            if self.on_pass is not None:
+                self.on_pass(done)
+
+    def _render_bands(self, renderer, view, settings, cancel) -> np.ndarray | None:
+        """The view's image, rendered as bands of whole tile rows (about
+        BAND_PIXELS each) so that a change or a stop waits for at most one
+        band's camera rays and one tile per thread; None when cancelled.
+        The tiles are those of one whole render (bands start at multiples
+        of the tile size), so the image equals it pixel for pixel."""
+        w, h, ts = view.width, view.height, settings.tile_size
+        rows = max(ts, (BAND_PIXELS // max(w, 1)) // ts * ts)
+        image = np.zeros((h, w, 4), np.float32)
+        for y0 in range(0, h, rows):
+            y1 = min(h, y0 + rows)
+            ys, xs = np.divmod(np.arange(y0 * w, y1 * w, dtype=np.int64), w)
+            result = renderer.render(settings, cancel=cancel, pixels=np.stack([xs, ys], axis=1))
+            if result.cancelled or cancel():
+                return None
+            image[y0:y1, :, :3] = result.radiance[y0:y1]
+            image[y0:y1, :, 3] = result.alpha[y0:y1]
+        return image
