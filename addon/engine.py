@@ -46,7 +46,7 @@ def make_settings(props):
 class LightcutsRenderEngine(bpy.types.RenderEngine):
     bl_idname = "LIGHTCUTS"
     bl_label = "Lightcuts"
-    bl_use_preview = False
+    bl_use_preview = True  # material and light previews render through render() (viewport settings)
     bl_use_postprocess = True
     bl_use_shading_nodes_custom = False  # use Blender's shader nodes
     bl_use_eevee_viewport = True  # Material Preview / viewport shading through EEVEE
@@ -54,6 +54,26 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
         self._reports: list = []
+        self._viewport = None
+
+    def __del__(self):
+        try:
+            state = self._viewport
+        except (AttributeError, ReferenceError):
+            return
+        if state is not None:
+            state.free()
+
+    # -- the viewport's Rendered shading (viewport.py) -------------------------------
+    def view_update(self, context, depsgraph):
+        from .viewport import ViewportState
+        if self._viewport is None:
+            self._viewport = ViewportState(redraw=self.tag_redraw)
+        self._viewport.update(depsgraph)
+
+    def view_draw(self, context, depsgraph):
+        if self._viewport is not None:
+            self._viewport.draw(self, context, depsgraph)
 
     # -- passes ----------------------------------------------------------------
     def update_render_passes(self, scene=None, renderlayer=None):
@@ -87,7 +107,8 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
 
         self.update_stats("", "Lightcuts | exporting scene")
         try:
-            exported = export_scene(depsgraph, props)
+            # (previews render through Blender's camera override)
+            exported = export_scene(depsgraph, props, camera_object=self.camera_override)
         except ExportError as exc:
             for message in getattr(exc, "warnings", ()):
                 self._report('WARNING', message)
@@ -124,6 +145,9 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
 
         try:
             settings = make_settings(props)
+            if self.is_preview:  # material/light preview icons: the viewport's fast settings
+                from .viewport import viewport_settings
+                settings = viewport_settings(props)
             settings.aovs = aovs_needed(enabled_passes(depsgraph.view_layer))
             settings.mist = mist_settings(scene.world)
             if props.use_lower_bounds and props.use_block_cuts:

@@ -105,6 +105,22 @@ class LightcutsRenderSettings(bpy.types.PropertyGroup):
         description="A block still refining splits in 4 when its darkest pixel's estimate is "
                     "below this fraction of the block's mean (1: always split, 0: never)",
         default=0.8, min=0.0, max=1.0)
+    # The 3D viewport's Rendered shading and the material/light previews
+    # (viewport.py): faster than F12, as Cycles' viewport samples are.
+    viewport_error: FloatProperty(
+        name="Viewport Error",
+        description="Error threshold of the viewport's Rendered shading and of material and light "
+                    "previews (larger than the render's: faster, coarser)",
+        default=0.05, min=0.0, max=1.0, soft_max=0.2, precision=3, step=0.1)
+    viewport_spp: IntProperty(
+        name="Viewport Samples",
+        description="Camera samples per pixel in the viewport's Rendered shading",
+        default=1, min=1, soft_max=16)
+    viewport_use_indirect: BoolProperty(
+        name="Viewport Indirect Light",
+        description="Indirect light (VPLs) in the viewport's Rendered shading as well (slower to "
+                    "update: the VPLs are traced again after every light or material change)",
+        default=False)
 
     @classmethod
     def register(cls):

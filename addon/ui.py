@@ -57,6 +57,24 @@ class LIGHTCUTS_RENDER_PT_settings(LightcutsPanel, bpy.types.Panel):
         sub.prop(settings, "use_lower_bounds")
 
 
+class LIGHTCUTS_RENDER_PT_viewport(LightcutsPanel, bpy.types.Panel):
+    """The viewport's own, faster settings (as Cycles' Sampling > Viewport)."""
+    bl_idname = "LIGHTCUTS_RENDER_PT_viewport"
+    bl_label = "Viewport"
+    bl_context = "render"
+    bl_parent_id = "LIGHTCUTS_RENDER_PT_settings"
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        settings = context.scene.lightcuts
+        col = layout.column(align=True)
+        col.prop(settings, "viewport_error", text="Error Threshold")
+        col.prop(settings, "viewport_spp", text="Samples")
+        col.prop(settings, "viewport_use_indirect", text="Indirect Light")
+
+
 class LIGHTCUTS_RENDER_PT_indirect(LightcutsPanel, bpy.types.Panel):
     bl_idname = "LIGHTCUTS_RENDER_PT_indirect"
     bl_label = "Indirect Light"
@@ -99,7 +117,8 @@ class LIGHTCUTS_VIEWLAYER_PT_passes(LightcutsPanel, bpy.types.Panel):
             col.prop(owner, attr, text=text)
 
 
-classes = (LIGHTCUTS_RENDER_PT_settings, LIGHTCUTS_RENDER_PT_indirect, LIGHTCUTS_VIEWLAYER_PT_passes)
+classes = (LIGHTCUTS_RENDER_PT_settings, LIGHTCUTS_RENDER_PT_viewport, LIGHTCUTS_RENDER_PT_indirect,
+           LIGHTCUTS_VIEWLAYER_PT_passes)
 
 
 # Built-in panels that apply to this engine. Those drawn for

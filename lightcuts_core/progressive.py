@@ -105,11 +105,16 @@ class ProgressiveSession:
         self._thread.start()
         return self
 
-    def set_camera(self, camera: Scene) -> None:
+    def set_camera(self, camera: "Scene | dict") -> None:
         """A new view: ``camera``'s camera fields and resolution
-        (scene.CAMERA_FIELDS). Restarts."""
+        (scene.CAMERA_FIELDS of a Scene, or a dict of some of them).
+        Restarts."""
         with self._cv:
-            self._scene = with_camera(self._scene, camera)
+            if isinstance(camera, dict):
+                scene = dataclasses.replace(self._scene, **camera).validate()
+            else:
+                scene = with_camera(self._scene, camera)
+            self._scene = scene
             self._restart()
 
     def update_scene(self, scene: Scene, geometry: bool = False) -> None:

@@ -56,20 +56,22 @@ def _zero_power_lights(depsgraph) -> list[str]:
 
 
 def export_scene(depsgraph, settings=None, width: int | None = None,
-                 height: int | None = None) -> ExportResult:
+                 height: int | None = None, camera_object=None) -> ExportResult:
     """Export ``depsgraph`` (evaluated, render mode when called by the
     engine). ``settings`` is ``scene.lightcuts`` (light_budget, seed), default
-    taken from the scene. Raises ExportError with a user-facing message; its
-    ``warnings`` attribute holds the warnings gathered before it."""
+    taken from the scene. ``camera_object``: the camera to use instead of the
+    scene's (``RenderEngine.camera_override``, set for previews). Raises
+    ExportError with a user-facing message; its ``warnings`` attribute holds
+    the warnings gathered before it."""
     warnings: list[str] = []
     try:
-        return _export_scene(depsgraph, settings, width, height, warnings)
+        return _export_scene(depsgraph, settings, width, height, warnings, camera_object)
     except ExportError as exc:
         exc.warnings = warnings
         raise
 
 
-def _export_scene(depsgraph, settings, width, height, warnings) -> ExportResult:
+def _export_scene(depsgraph, settings, width, height, warnings, camera_object=None) -> ExportResult:
     from . import lights as lights_module  # written beside this module
     from . import world as world_module
 
@@ -85,7 +87,7 @@ def _export_scene(depsgraph, settings, width, height, warnings) -> ExportResult:
         raise ExportError("Empty scene: there are no objects to render")
 
     t0 = time.perf_counter()
-    camera_fields, cam_warnings = export_camera(scene, width, height)
+    camera_fields, cam_warnings = export_camera(scene, width, height, camera_object)
     warnings += cam_warnings
     warnings += unsupported_settings(depsgraph, settings)
 
