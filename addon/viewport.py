@@ -282,12 +282,16 @@ class ViewportExport:
                               "metaball geometry")
         self.tri_vertices, self.tri_normals, self.tri_material = (
             meshes.tri_vertices, meshes.tri_normals, meshes.tri_material)
+        self._objects = {"tri_object": meshes.tri_object, "object_names": meshes.object_names,
+                         "object_pass_index": meshes.object_pass_index}
         self._mesh_warnings = list(meshes.warnings)
         self._set_materials(table)
 
     def _set_materials(self, table):
         self._material_order = list(table.order)
         self._material_arrays = table.arrays()
+        self._material_fields = {**table.surface_arrays(),
+                                 "mat_pass_index": np.array(table.pass_indices, np.int32)}
         self._emission = table.emission()
         self._material_warnings = list(table.warnings)
 
@@ -331,7 +335,7 @@ class ViewportExport:
         scene = Scene(tri_vertices=self.tri_vertices, tri_normals=self.tri_normals,
                       tri_material=self.tri_material, mat_diffuse=d, mat_specular=s, mat_exponent=e,
                       mat_names=names, world_color=np.asarray(world, np.float32).reshape(3),
-                      **camera, **fields)
+                      **self._material_fields, **self._objects, **camera, **fields)
         if scene.n_lights == 0:
             raise ExportError("No lights: add a point, spot, area or sun light, or give the world "
                               "a non-black background")
