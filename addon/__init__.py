@@ -17,7 +17,7 @@ bl_info = {
     "support": "COMMUNITY",
 }
 
-from . import engine, properties, ui  # noqa: E402
+from . import bake, engine, properties, ui  # noqa: E402
 
 _registered = False
 
@@ -29,6 +29,7 @@ def register():
     properties.register()
     engine.register()
     ui.register()
+    bake.register()
     _registered = True
 
 
@@ -36,6 +37,7 @@ def unregister():
     global _registered
     if not _registered:
         return
+    bake.unregister()
     ui.unregister()
     engine.unregister()
     properties.unregister()

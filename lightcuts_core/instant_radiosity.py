@@ -46,7 +46,7 @@ ratio sequence rotated by a random shift per light in the other
 (u2 = frac(j phi^-1 + s_l)); both marginals are uniform, so this is unbiased.
 
 At a hit: a particle of power Phi (RGB) arriving at a diffuse surface of
-albedo rho (mat_diffuse of the hit triangle's material) is reflected as the
+albedo rho (the material evaluated at the hit, surface.evaluate_surface) is reflected as the
 flux rho * Phi leaving a Lambertian point, i.e. a cosine emitter of intensity
 
     J = rho * Phi / pi      (W/sr along the surface normal)
@@ -95,6 +95,7 @@ from .conversions import concentric_disk
 from .scene import face_normals
 from .shading import LUMINANCE, orthonormal_basis
 from .shadow import shadow_offset
+from .surface import SurfaceHit, evaluate_surface
 
 _LUM64 = LUMINANCE.astype(np.float64)
 _INV_GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0      # 1 / phi, for the rotated sequence
@@ -345,6 +346,23 @@ def _emit(scene, n: int, rng: np.random.Generator, offset: float):
 # --------------------------------------------------------------------------
 # particle tracing
 # --------------------------------------------------------------------------
+def _albedo(scene, tri, u, v, position, direction, geo_normal) -> np.ndarray:
+    """(H,3) float64 diffuse albedo rho at particle hits, from the material
+    evaluated at the hit (surface.evaluate_surface: textures, attributes;
+    the interpolated normal). Alpha weights it (the transparent part lets
+    the particle through, not modelled: it is absorbed)."""
+    n = scene.tri_normals[tri].astype(np.float64)
+    uu = np.asarray(u, np.float64)[:, None]
+    vv = np.asarray(v, np.float64)[:, None]
+    shading = (1 - uu - vv) * n[:, 0] + uu * n[:, 1] + vv * n[:, 2]
+    shading /= np.maximum(np.linalg.norm(shading, axis=1, keepdims=True), 1e-30)
+    sample = evaluate_surface(scene, SurfaceHit(
+        tri=tri, u=np.asarray(u, np.float32), v=np.asarray(v, np.float32),
+        position=np.ascontiguousarray(position, np.float32), direction=np.ascontiguousarray(direction, np.float32),
+        normal=np.ascontiguousarray(shading, np.float32), geo_normal=np.ascontiguousarray(geo_normal, np.float32)))
+    return sample.diffuse.astype(np.float64) * sample.alpha.astype(np.float64)[:, None]
+
+
 def _trace(scene, tracer, n, bounces, rng, russian_roulette, offset, geo_normals, cancel=None):
     """Trace n particles for ``bounces`` diffuse bounces. Returns the VPL
     arrays (float64 / int8) and per-batch statistics. cancel: checked before
@@ -370,7 +388,7 @@ def _trace(scene, tracer, n, bounces, rng, russian_roulette, offset, geo_normals
         ng = geo_normals[tri].astype(np.float64)
         wi = direction[hit]
         ng[(ng * wi).sum(1) > 0] *= -1                                 # face the incoming side
-        rho = scene.mat_diffuse[scene.tri_material[tri]].astype(np.float64)
+        rho = _albedo(scene, tri, hits.u[hit], hits.v[hit], p, wi, ng)
         reflected = rho * arriving                                     # flux leaving: rho Phi
         info["flux_reflected"] = reflected.sum(0)
         keep = np.flatnonzero(reflected.max(1) > 0)                    # black surfaces absorb

@@ -152,6 +152,13 @@ def lower_bound_mg(kind: str, points: ShadingPoints, point_idx, bbox_min, bbox_m
     normal = _take(points.normal, point_idx).astype(np.float64)
     diffuse = _take(points.diffuse, point_idx).astype(np.float64)
     glossy = _take(points.glossy, point_idx)
+    mapped = getattr(points, "mapped", None)
+    if mapped is not None and mapped.any():
+        # normal / bump mapped points: the bump shadowing term (shading.py)
+        # can reach 0 inside the box; their lower bound is 0
+        zero = _take(mapped, point_idx)
+        diffuse = np.where(zero[:, None], 0.0, diffuse)
+        glossy = glossy & ~zero
 
     if kind == "directional":
         # wi = the light's (unit) direction d, in the box: cos = n . d

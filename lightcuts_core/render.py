@@ -171,6 +171,22 @@ def shading_points(scene: Scene, tri_normal_geo: np.ndarray, origin, direction, 
     return hit, points
 
 
+def pixel_footprint(scene: Scene, t: np.ndarray, direction: np.ndarray, geo_normal: np.ndarray) -> np.ndarray:
+    """(P,) width (metres) of one pixel's footprint at camera-ray hits, for
+    the textures' mip levels: the pixel's width at the hit's distance
+    (perspective: (t + clip_start) 2 tan(fov/2) / max(W, H); orthographic:
+    ortho_scale / max(W, H)), widened by 1/sqrt(|cos|) on slanted surfaces
+    (the geometric mean of the footprint's two axes, |cos| >= 0.05)."""
+    d = max(scene.width, scene.height)
+    if scene.camera_type == "ORTHO":
+        width = np.full(t.shape[0], scene.camera_ortho_scale / d, np.float32)
+    else:
+        width = (np.asarray(t, np.float32) + np.float32(scene.clip_start)) * np.float32(
+            2 * math.tan(0.5 * scene.camera_fov) / d)
+    cos = np.abs(np.einsum("ij,ij->i", direction, geo_normal))
+    return (width / np.sqrt(np.maximum(cos, 0.05))).astype(np.float32)
+
+
 def surface_points(scene: Scene, tri_normal_geo: np.ndarray, origin, direction, hits) -> tuple:
     """ShadingPoints for the rays that hit, their materials evaluated at the
     hits (surface.evaluate_surface). Returns (hit index (P,), points,
@@ -187,12 +203,21 @@ def surface_points(scene: Scene, tri_normal_geo: np.ndarray, origin, direction, 
     surface = evaluate_surface(scene, SurfaceHit(
         tri=tri, u=hits.u[hit], v=hits.v[hit], position=np.ascontiguousarray(position, np.float32),
         direction=np.ascontiguousarray(d, np.float32), normal=np.ascontiguousarray(shading_n, np.float32),
-        geo_normal=geo_n))
+        geo_normal=geo_n, footprint=pixel_footprint(scene, hits.t[hit], d, geo_n)))
+    smooth_n = shading_n
+    mapped = surface.normal is not smooth_n and bool(np.any(surface.normal != smooth_n))
     shading_n = surface.normal
     wo = -d
     # Both sides shade (as Cycles' Diffuse BSDF): face the normals to the viewer.
     geo_n = np.where(((geo_n * wo).sum(1) < 0)[:, None], -geo_n, geo_n)
-    shading_n = np.where(((shading_n * geo_n).sum(1) < 0)[:, None], -shading_n, shading_n)
+    if mapped:
+        # the smooth normal's side decides the flip of both (a normal map
+        # keeps its tilt relative to the smooth normal)
+        flip = ((smooth_n * geo_n).sum(1) < 0)[:, None]
+        smooth_n = np.where(flip, -smooth_n, smooth_n)
+        shading_n = np.where(flip, -shading_n, shading_n)
+    else:
+        shading_n = np.where(((shading_n * geo_n).sum(1) < 0)[:, None], -shading_n, shading_n)
     points = ShadingPoints(
         position=np.ascontiguousarray(position, np.float32),
         normal=np.ascontiguousarray(shading_n, np.float32),
@@ -201,6 +226,7 @@ def surface_points(scene: Scene, tri_normal_geo: np.ndarray, origin, direction, 
         diffuse=surface.diffuse,
         specular=surface.specular,
         exponent=surface.exponent,
+        smooth_normal=np.ascontiguousarray(smooth_n, np.float32) if mapped else None,
     )
     return hit, points, surface
 

@@ -76,6 +76,11 @@ _OPTIONAL_MATERIAL_ARRAYS = {
 _OPTIONAL_CAMERA_MATRICES = ("camera_view_matrix", "camera_window_matrix")
 
 
+# .npz keys of the per-corner attributes and the textures' pixels
+CORNER_PREFIX = "corner:"
+TEXTURE_PREFIX = "texture:"
+
+
 def _empty(*shape):
     return np.zeros(shape, np.float32)
 
@@ -137,6 +142,15 @@ class Scene:
     # them camera_type must match the window matrix (perspective or not).
     camera_view_matrix: np.ndarray | None = None    # (4,4) float64
     camera_window_matrix: np.ndarray | None = None  # (4,4) float64
+
+    # Per-hit materials (surface.py, shader_nodes.py): per-corner attributes
+    # by name ("uv:NAME" (T,3,2), "color:NAME" (T,3,4), "tangent:NAME"
+    # (T,3,4) world-space tangent + bitangent sign, "generated", "object"
+    # (T,3,3)); one node program per material ('' = the mat_* constants), as
+    # shader_nodes.Program JSON; the image textures the programs look up.
+    corner_attributes: dict = dataclasses.field(default_factory=dict)
+    mat_program: tuple = ()
+    textures: list = dataclasses.field(default_factory=list)
 
     # -- convenience -------------------------------------------------------
     @property
@@ -223,6 +237,7 @@ class Scene:
             raise SceneError("mat_alpha: must lie in [0, 1]")
         if np.any(self.mat_ior < 1):
             raise SceneError("mat_ior: an index of refraction must be >= 1")
+        self._validate_programs()
         optional = {name: type(default) for name, default in _OPTIONAL_SCALARS.items()}
         for name, kind in {**_SCALAR_FIELDS, **optional}.items():
             value = getattr(self, name)
@@ -337,6 +352,51 @@ class Scene:
             raise SceneError(f"camera_type: {self.camera_type!r} but camera_window_matrix is "
                              f"{'a perspective' if want == 'PERSP' else 'an orthographic'} projection")
 
+    def _validate_programs(self) -> None:
+        """corner_attributes (T,3,C), mat_program (one per material or
+        none), textures (textures.ImageTexture); parses the programs once
+        (``self.programs``: a Program or None per material)."""
+        from .shader_nodes import Program
+        from .textures import ImageTexture
+        t = int(np.asarray(self.tri_vertices).shape[0])
+        attrs = {}
+        for name, value in dict(self.corner_attributes or {}).items():
+            arr = np.ascontiguousarray(np.asarray(value), np.float32)
+            if arr.ndim != 3 or arr.shape[0] != t or arr.shape[1] != 3:
+                raise SceneError(f"corner_attributes['{name}']: expected shape ({t}, 3, C), got {arr.shape}")
+            if not np.all(np.isfinite(arr)):
+                raise SceneError(f"corner_attributes['{name}']: non-finite value (NaN or inf)")
+            attrs[str(name)] = arr
+        self.corner_attributes = attrs
+        textures = []
+        for i, tex in enumerate(list(self.textures or [])):
+            if not isinstance(tex, ImageTexture):
+                try:
+                    tex = ImageTexture(f"texture{i}", np.asarray(tex))
+                except ValueError as exc:
+                    raise SceneError(f"textures[{i}]: {exc}") from None
+            textures.append(tex)
+        self.textures = textures
+        m = int(np.asarray(self.mat_diffuse).shape[0])
+        progs = tuple(str(p) for p in (self.mat_program or ()))
+        if progs and len(progs) != m:
+            raise SceneError(f"mat_program: expected one entry per material ({m}), got {len(progs)}")
+        self.mat_program = progs
+        parsed = []
+        for i, text in enumerate(progs):
+            if not text:
+                parsed.append(None)
+                continue
+            try:
+                prog = Program.from_json(text)
+            except (ValueError, KeyError, TypeError) as exc:
+                raise SceneError(f"mat_program[{i}]: not a valid shader program ({exc})") from None
+            for k in prog.textures:
+                if not 0 <= k < len(textures):
+                    raise SceneError(f"mat_program[{i}]: texture {k} does not exist ({len(textures)} textures)")
+            parsed.append(prog)
+        self.programs = parsed if any(p is not None for p in parsed) else []
+
     # -- degenerate geometry -----------------------------------------------
     def drop_degenerate_triangles(self) -> int:
         """Remove zero-area triangles in place; returns how many were removed."""
@@ -350,6 +410,9 @@ class Scene:
             self.tri_material = np.ascontiguousarray(self.tri_material[keep])
             if self.tri_object is not None:
                 self.tri_object = np.ascontiguousarray(np.asarray(self.tri_object)[keep])
+
+            self.corner_attributes = {k: np.ascontiguousarray(v[keep])
+                                      for k, v in self.corner_attributes.items()}
         return removed
 
 
@@ -388,6 +451,15 @@ def save_scene(path: str | os.PathLike, scene: Scene) -> None:
         data["tri_object"] = scene.tri_object
         data["object_names"] = np.asarray(list(scene.object_names), dtype=str)
         data["object_pass_index"] = scene.object_pass_index
+    for name, arr in scene.corner_attributes.items():
+        data[CORNER_PREFIX + name] = arr
+    if scene.mat_program:
+        data["mat_program"] = np.asarray(list(scene.mat_program), dtype=str)
+    for i, tex in enumerate(scene.textures):
+        data[f"{TEXTURE_PREFIX}{i}"] = tex.pixels
+    if scene.textures:
+        data["texture_names"] = np.asarray([t.name for t in scene.textures], dtype=str)
+        data["texture_srgb"] = np.asarray([bool(t.srgb) for t in scene.textures])
     data["format"] = np.asarray(SCENE_FORMAT)
     data["version"] = np.asarray(SCENE_VERSION)
     np.savez_compressed(path, **data)
@@ -425,6 +497,21 @@ def load_scene(path: str | os.PathLike) -> Scene:
             kwargs["object_names"] = tuple(str(s) for s in npz["object_names"])
             kwargs["tri_object"] = npz["tri_object"]
             kwargs["object_pass_index"] = npz["object_pass_index"]
+
+        kwargs["corner_attributes"] = {k[len(CORNER_PREFIX):]: npz[k] for k in npz.files
+                                       if k.startswith(CORNER_PREFIX)}
+        if "mat_program" in npz.files:
+            kwargs["mat_program"] = tuple(str(s) for s in npz["mat_program"])
+        n_tex = sum(1 for k in npz.files if k.startswith(TEXTURE_PREFIX))
+        names = [str(s) for s in npz["texture_names"]] if "texture_names" in npz.files else []
+        srgb = [bool(s) for s in npz["texture_srgb"]] if "texture_srgb" in npz.files else []
+        from .textures import ImageTexture
+        try:
+            kwargs["textures"] = [ImageTexture(names[i] if i < len(names) else f"texture{i}",
+                                               npz[f"{TEXTURE_PREFIX}{i}"], i < len(srgb) and srgb[i])
+                                  for i in range(n_tex)]
+        except (KeyError, ValueError) as exc:
+            raise SceneError(f"textures: {path} holds a bad texture ({exc})") from None
     for name in _SCALAR_FIELDS:
         kwargs[name] = kwargs[name].item()
     return Scene(**kwargs).validate()

@@ -134,6 +134,10 @@ class ShadingPoints:
     diffuse    (P,3) rho_d.
     specular   (P,3) rho_s.
     exponent   (P,)  Phong exponent n >= 0.
+    smooth_normal (P,3) or None: the interpolated normal before a normal or
+               bump map (flipped like ``normal``); where it differs from
+               ``normal`` the diffuse lobe is weighted by Cycles' bump
+               shadowing term (``bump_shadowing``). None: no point is mapped.
 
     Derived arrays are computed lazily and cached: ``mirror`` (P,3), the
     mirror direction r = 2 dot(n, wo) n - wo; ``frame_normal`` and
@@ -149,6 +153,7 @@ class ShadingPoints:
     diffuse: np.ndarray
     specular: np.ndarray
     exponent: np.ndarray
+    smooth_normal: np.ndarray | None = None
     _mirror: np.ndarray | None = dataclasses.field(default=None, repr=False, compare=False)
     _frame_n: np.ndarray | None = dataclasses.field(default=None, repr=False, compare=False)
     _frame_r: np.ndarray | None = dataclasses.field(default=None, repr=False, compare=False)
@@ -159,6 +164,20 @@ class ShadingPoints:
     def __post_init__(self):
         for name in self._ARRAYS:
             setattr(self, name, np.ascontiguousarray(getattr(self, name), dtype=np.float32))
+        if self.smooth_normal is not None:
+            self.smooth_normal = np.ascontiguousarray(self.smooth_normal, dtype=np.float32)
+
+    @property
+    def mapped(self) -> np.ndarray | None:
+        """(P,) bool: the shading normal differs from the smooth normal (None
+        when there is no smooth normal)."""
+        if self.smooth_normal is None:
+            return None
+        m = getattr(self, "_mapped", None)
+        if m is None or m.shape[0] != self.normal.shape[0]:
+            m = np.any(self.smooth_normal != self.normal, axis=1)
+            self._mapped = m
+        return m
 
     def __len__(self) -> int:
         return int(self.position.shape[0])
@@ -198,7 +217,8 @@ class ShadingPoints:
     def take(self, idx) -> "ShadingPoints":
         """The subset (or gather with repeats) ``idx`` (index array or
         boolean mask) as a new ShadingPoints; cached derived arrays follow."""
-        out = ShadingPoints(*(getattr(self, name)[idx] for name in self._ARRAYS))
+        out = ShadingPoints(*(getattr(self, name)[idx] for name in self._ARRAYS),
+                            smooth_normal=None if self.smooth_normal is None else self.smooth_normal[idx])
         if self._mirror is not None:
             out._mirror = self._mirror[idx]
         if self._frame_n is not None:
@@ -269,6 +289,9 @@ def material_term(points: ShadingPoints, point_idx, wi: np.ndarray, diffuse_only
     np.maximum(cos_i, 0, out=cos_i)
     # diffuse: rho_d / pi
     m = take(points.diffuse, point_idx) * INV_PI
+    gb, valid = _bump_terms(points, point_idx, wi)
+    if gb is not None:
+        m *= gb[:, None]
     glossy = take(points.glossy, point_idx)
     if glossy.any() and not diffuse_only:
         # normalised Phong lobe rho_s (n+2)/(2 pi) max(0, dot(r, wi))^n; the
@@ -287,8 +310,56 @@ def material_term(points: ShadingPoints, point_idx, wi: np.ndarray, diffuse_only
         lobe = powf(cos_r, n)
         lobe *= (n + 2) * INV_2PI
         spec = points.specular.copy() if rows is None else np.take(points.specular, rows, axis=0)
+        if valid is not None:
+            lobe *= valid if isinstance(g, slice) else np.take(valid, g)
         m[g] += scale_rows(spec, lobe)
     return scale_rows(m, cos_i)
+
+
+def bump_shadowing(smooth_normal: np.ndarray, normal: np.ndarray, wi: np.ndarray):
+    """Cycles' bump shadowing term (Conty Estevez, Lecocq & Stein 2019, "A
+    microfacet-based shadowing function to solve the bump terminator
+    problem") for R pairs: ns the smooth normal, n the mapped one, wi the
+    direction to the light. Returns (g (R,) for the diffuse lobe, valid (R,)
+    for the glossy one), both in [0, 1]:
+
+        valid = (ns.wi)(ns.n)(n.wi) >= 0
+        alpha^2 = clamp(tan^2(angle(ns, n)) / 8, 0, 1)
+        g = 1 / (1 + (sqrt(1 + alpha^2 tan^2(angle(ns, wi))) - 1) / 2)   (GGX's G1)
+    """
+    cos_si = _dot(smooth_normal, wi)
+    cos_sn = _dot(smooth_normal, normal)
+    cos_ni = _dot(normal, wi)
+    valid = ((cos_si * cos_sn * cos_ni) >= 0).astype(np.float32)
+    cos_i = np.abs(cos_si)
+    cos_d = np.abs(cos_sn)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        alpha2 = np.clip(np.float32(0.125) * (1 / np.maximum(cos_d * cos_d, 1e-12) - 1), 0, 1)
+        tan2 = 1 / np.maximum(cos_i * cos_i, 1e-12) - 1
+        g = 1 / (1 + np.float32(0.5) * (np.sqrt(1 + alpha2 * tan2) - 1))
+    g = np.where((cos_d >= 1) | (cos_i >= 1), np.float32(1), g)
+    g = np.where(cos_i < 1e-6, np.float32(0), g)
+    return (g * valid).astype(np.float32), valid
+
+
+def _bump_terms(points: ShadingPoints, point_idx, wi):
+    """(g (R,), valid (R,)) of bump_shadowing for the R pairs, 1 where the
+    point is not mapped; (None, None) when no point is."""
+    mapped = points.mapped
+    if mapped is None or not mapped.any():
+        return None, None
+    rows_mapped = take(mapped, point_idx)
+    r = np.flatnonzero(rows_mapped)
+    n_pairs = wi.shape[0]
+    g = np.ones(n_pairs, np.float32)
+    valid = np.ones(n_pairs, np.float32)
+    if r.size:
+        pts = r if point_idx is None else np.take(point_idx, r)
+        gr, vr = bump_shadowing(np.take(points.smooth_normal, pts, axis=0), np.take(points.normal, pts, axis=0),
+                                np.take(wi, r, axis=0))
+        g[r] = gr
+        valid[r] = vr
+    return g, valid
 
 
 def smoothstep01(t: np.ndarray) -> np.ndarray:
@@ -496,6 +567,7 @@ def _eval_mg_block(points, point_idx, fl, light_idx, mg, wi, dist):
     """One block of _eval_mg_fast; point_idx an index array or a slice;
     writes mg (r,3), wi (r,3), dist (r,)."""
     geo_t, diff_t, glossy_t = _point_tables(points)
+    sl = None
     if isinstance(point_idx, slice):
         sl, point_idx = point_idx, None
         geo_t, diff_t = geo_t[sl], diff_t[sl]
@@ -538,10 +610,16 @@ def _eval_mg_block(points, point_idx, fl, light_idx, mg, wi, dist):
     # M * G in eval_mg's order of operations (the bounds' float32 margins
     # are proved for it): (rho_d / pi [+ lobe]) * cos_i * G
     dp = diff_t if point_idx is None else np.take(diff_t, point_idx, axis=0)
+    gb = valid = None
+    if points.smooth_normal is not None:
+        idx = point_idx if point_idx is not None else (np.arange(sl.start or 0, sl.stop) if sl is not None else None)
+        gb, valid = _bump_terms(points, idx, np.stack([wx, wy, wz], axis=1))
+        if gb is not None:
+            dp = dp * gb[:, None]  # the diffuse lobe weighted by the bump shadowing term
     for c in range(3):
         np.multiply(dp[:, c], cos_i, out=mg[:, c])
     if glossy_t is not None:
-        _glossy_lobe(mg, geo, glossy_t, point_idx, dp, cos_i, wx, wy, wz, diffuse_only)
+        _glossy_lobe(mg, geo, glossy_t, point_idx, dp, cos_i, wx, wy, wz, diffuse_only, valid)
     for c in range(3):
         mg[:, c] *= g
     wi[:, 0] = wx
@@ -549,7 +627,7 @@ def _eval_mg_block(points, point_idx, fl, light_idx, mg, wi, dist):
     wi[:, 2] = wz
 
 
-def _glossy_lobe(mg, geo, glossy_t, point_idx, dp, cos_i, wx, wy, wz, diffuse_only):
+def _glossy_lobe(mg, geo, glossy_t, point_idx, dp, cos_i, wx, wy, wz, diffuse_only, valid=None):
     """mg rows of glossy points (but not diffuse_only, VPL rows: VPLs light
     the diffuse lobe only) = (rho_d / pi + lobe) * cos_i."""
     glossy = geo[:, 6] != 0
@@ -571,6 +649,8 @@ def _glossy_lobe(mg, geo, glossy_t, point_idx, dp, cos_i, wx, wy, wz, diffuse_on
     n += 2
     n *= INV_2PI
     lobe *= n  # lobe *= (n + 2) / (2 pi)
+    if valid is not None:
+        lobe *= np.take(valid, gl)
     m = np.take(dp, gl, axis=0)
     cos_g = np.take(cos_i, gl)
     for c in range(3):

@@ -40,8 +40,12 @@ the renderer honours; the add-on warns when a material uses one that is not
 in it (so nothing unsupported is silent while a term is being built).
 
 Materials without a node program are constants per material (the Scene's
-``mat_*`` arrays); a material with a node program (``Scene.surfaces``) is
-evaluated per point from the hit's attributes.
+``mat_*`` arrays); a material with a node program (``Scene.mat_program``,
+shader_nodes.py) is evaluated per point from the hit's attributes (the
+Scene's ``corner_attributes`` interpolated with the hit's barycentrics, and
+their world-space gradients along the triangle), vectorised over the points
+of each such material. ``SurfaceHit.footprint`` (the ray's width at the hit,
+metres; None = unfiltered) selects the image textures' mip levels.
 """
 
 from __future__ import annotations
@@ -49,6 +53,8 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+
+from . import shader_nodes
 
 # Terms of SurfaceSample the renderer honours beyond diffuse, specular,
 # exponent and normal (see the module docstring). The specular-path work
@@ -76,6 +82,7 @@ class SurfaceHit:
     direction: np.ndarray
     normal: np.ndarray
     geo_normal: np.ndarray
+    footprint: np.ndarray | None = None  # (P,) ray width at the hit (metres), for texture filtering
 
     def __len__(self) -> int:
         return int(self.tri.shape[0])
@@ -103,7 +110,7 @@ class SurfaceSample:
 def evaluate_surface(scene, hit: SurfaceHit) -> SurfaceSample:
     """The SurfaceSample of ``scene``'s materials at ``hit``."""
     mat = scene.tri_material[hit.tri]
-    return SurfaceSample(
+    sample = SurfaceSample(
         diffuse=np.take(scene.mat_diffuse, mat, axis=0),
         specular=np.take(scene.mat_specular, mat, axis=0),
         exponent=np.take(scene.mat_exponent, mat),
@@ -115,3 +122,75 @@ def evaluate_surface(scene, hit: SurfaceHit) -> SurfaceSample:
         ior=np.take(scene.mat_ior, mat),
         transmission_reflection=np.take(scene.mat_transmission_reflection, mat, axis=0),
     )
+    programs = _programs(scene)
+    if not programs or len(hit) == 0:
+        return sample
+    has_program = np.array([p is not None for p in programs], bool)
+    rows_all = np.flatnonzero(has_program[mat])
+    if rows_all.size == 0:
+        return sample
+    sample.normal = np.array(hit.normal, np.float32, copy=True)
+    # group the programmed points by material: one argsort, one split
+    order = rows_all[np.argsort(mat[rows_all], kind="stable")]
+    sorted_mat = mat[order]
+    cuts = np.flatnonzero(np.diff(sorted_mat)) + 1
+    for rows in np.split(order, cuts):
+        terms = shader_nodes.evaluate(programs[int(mat[rows[0]])], _context(scene, hit, rows))
+        for name in ("diffuse", "specular", "exponent", "normal", "alpha", "emission", "transmission",
+                     "transmission_reflection", "ior"):
+            getattr(sample, name)[rows] = getattr(terms, name)
+    return sample
+
+
+def _programs(scene) -> list:
+    """The parsed node program (or None) of each material; [] when none."""
+    progs = getattr(scene, "programs", None)
+    if progs is None:
+        texts = getattr(scene, "mat_program", ()) or ()
+        progs = [shader_nodes.Program.from_json(t) if t else None for t in texts]
+        if not any(p is not None for p in progs):
+            progs = []
+        scene.programs = progs
+    return progs
+
+
+def _context(scene, hit: SurfaceHit, rows: np.ndarray) -> "shader_nodes.Context":
+    """The shader_nodes.Context of the hits ``rows``: per-corner attributes
+    interpolated at the hit, (1-u-v) a0 + u a1 + v a2, and their gradients
+    along the triangle g = (da1 (e2 x n) + da2 (n x e1)) / |n|^2 (e1, e2 the
+    edges from corner 0, n = e1 x e2), so that g . e1 = da1, g . e2 = da2."""
+    tri = hit.tri[rows]
+    u = hit.u[rows].astype(np.float32)[:, None]
+    v = hit.v[rows].astype(np.float32)[:, None]
+    w = 1.0 - u - v
+    attrs = scene.corner_attributes
+    frame = {}
+
+    def attribute(name):
+        arr = attrs.get(name)
+        if arr is None:
+            return None
+        a = np.take(arr, tri, axis=0)                                   # (P,3,C)
+        return w * a[:, 0] + u * a[:, 1] + v * a[:, 2]
+
+    def gradient(name):
+        arr = attrs.get(name)
+        if arr is None:
+            return None
+        if not frame:
+            p = np.take(scene.tri_vertices, tri, axis=0).astype(np.float64)
+            e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+            n = np.cross(e1, e2)
+            nn = np.maximum(np.einsum("ij,ij->i", n, n), 1e-30)[:, None]
+            frame["b1"] = np.cross(e2, n) / nn
+            frame["b2"] = np.cross(n, e1) / nn
+        a = np.take(arr, tri, axis=0).astype(np.float64)
+        da1, da2 = a[:, 1] - a[:, 0], a[:, 2] - a[:, 0]                  # (P,C)
+        g = da1[:, :, None] * frame["b1"][:, None, :] + da2[:, :, None] * frame["b2"][:, None, :]
+        return g.astype(np.float32)                                      # (P,C,3)
+
+    footprint = None if hit.footprint is None else np.asarray(hit.footprint, np.float32)[rows]
+    return shader_nodes.Context(
+        rows.size, np.asarray(hit.position, np.float32)[rows], np.asarray(hit.normal, np.float32)[rows],
+        np.asarray(hit.geo_normal, np.float32)[rows], -np.asarray(hit.direction, np.float32)[rows],
+        footprint, attribute, gradient, scene.textures)

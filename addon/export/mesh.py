@@ -35,6 +35,7 @@ class LocalMesh:
     normals: np.ndarray  # (T,3,3) float32 corner (shading) normals
     slot: np.ndarray  # (T,) int32 material slot index
     degenerate: int = 0  # zero-area triangles dropped from this mesh
+    attributes: dict = dataclasses.field(default_factory=dict)  # name -> (T,3,C) float32, object space
 
     @property
     def n_triangles(self) -> int:
@@ -53,6 +54,7 @@ class MeshExport:
     tri_object: np.ndarray | None = None
     object_names: tuple = ()
     object_pass_index: np.ndarray | None = None
+    attributes: dict = dataclasses.field(default_factory=dict)  # name -> (T,3,C) float32 (tangents in world space)
 
 
 def _tessellate(loop_start: np.ndarray, loop_total: np.ndarray, positions: np.ndarray,
@@ -97,10 +99,107 @@ class RawMesh:
     face_slot: np.ndarray  # (P,) int32 material slot of each face
     ngon_loops: np.ndarray | None  # (T,3) Blender's tessellation when there are n-gons
     ngon_poly: np.ndarray | None  # (T,)
+    attributes: dict = dataclasses.field(default_factory=dict)  # name -> (L,C) float32 per corner
+    missing: list = dataclasses.field(default_factory=list)  # requested attributes the mesh lacks
 
 
-def read_raw(mesh) -> RawMesh | None:
-    """The attribute buffers of a mesh (memcpy-fast foreach_get); None
+def attribute_channels(name: str) -> int:
+    """Channels of a per-corner attribute by its name (nodes.py's names)."""
+    if name.startswith("uv:"):
+        return 2
+    if name.startswith(("color:", "tangent:", "attr:")):
+        return 4
+    return 3
+
+
+def _corner_values(attr, corner_vert, loop_start, loop_total, n_loop) -> np.ndarray | None:
+    """(L,4) float32 of a generic attribute (float, vector, 2D, colour) on
+    the point, corner or face domain, expanded to corners."""
+    kinds = {'FLOAT': ("value", 1), 'FLOAT_VECTOR': ("vector", 3), 'FLOAT2': ("vector", 2),
+             'FLOAT_COLOR': ("color", 4), 'BYTE_COLOR': ("color", 4), 'INT': ("value", 1),
+             'BOOLEAN': ("value", 1)}
+    kind = kinds.get(attr.data_type)
+    if kind is None or attr.domain not in ('POINT', 'CORNER', 'FACE'):
+        return None
+    prop, c = kind
+    n = len(attr.data)
+    buf = np.empty(n * c, np.float32) if attr.data_type not in ('INT', 'BOOLEAN') else np.empty(n * c, np.int32)
+    attr.data.foreach_get(prop, buf)
+    values = np.zeros((n, 4), np.float32)
+    values[:, 3] = 1.0
+    values[:, :c] = buf.reshape(n, c)
+    if c == 1:
+        values[:, 1:3] = values[:, :1]
+    if attr.domain == 'POINT':
+        return values[corner_vert]
+    if attr.domain == 'FACE':
+        return np.repeat(values, loop_total, axis=0)[:n_loop]
+    return values
+
+
+def _read_attributes(mesh, names, corner_vert, loop_start, loop_total, positions):
+    """{name: (L,C) float32} of the requested per-corner attributes
+    (nodes.py's names) and the names the mesh lacks."""
+    out, missing = {}, []
+    n_loop = corner_vert.shape[0]
+    attrs = mesh.attributes
+    for name in sorted(names):
+        value = None
+        if name.startswith("uv:") or name.startswith("tangent:"):
+            uv_name = name.split(":", 1)[1]
+            layer = None
+            if uv_name:
+                layer = mesh.uv_layers.get(uv_name)
+            else:
+                layer = next((u for u in mesh.uv_layers if u.active_render), None)
+            if layer is not None and name.startswith("uv:"):
+                buf = np.empty(n_loop * 2, np.float32)
+                attrs[layer.name].data.foreach_get("vector", buf)
+                value = buf.reshape(-1, 2)
+            elif layer is not None:
+                try:
+                    mesh.calc_tangents(uvmap=layer.name)  # Blender's own MikkTSpace tangents
+                except RuntimeError:
+                    value = None
+                else:
+                    t = np.empty(n_loop * 3, np.float32)
+                    mesh.loops.foreach_get("tangent", t)
+                    sign = np.empty(n_loop, np.float32)
+                    mesh.loops.foreach_get("bitangent_sign", sign)
+                    value = np.concatenate([t.reshape(-1, 3), sign[:, None]], axis=1)
+        elif name.startswith("color:"):
+            cname = name.split(":", 1)[1]
+            cols = mesh.color_attributes
+            if not cname:
+                idx = cols.render_color_index
+                attr = cols[idx] if 0 <= idx < len(cols) else (cols[0] if len(cols) else None)
+            else:
+                attr = cols.get(cname)
+            if attr is not None:
+                value = _corner_values(attr, corner_vert, loop_start, loop_total, n_loop)
+        elif name.startswith("attr:"):
+            aname = name.split(":", 1)[1]
+            attr = attrs.get(aname)
+            if attr is not None:
+                value = _corner_values(attr, corner_vert, loop_start, loop_total, n_loop)
+        elif name == "object":
+            value = positions[corner_vert]
+        elif name == "generated":
+            # Cycles: generated = (co - texspace_location) / (2 texspace_size) + 0.5
+            loc = np.array(mesh.texspace_location, np.float32)
+            size = np.array(mesh.texspace_size, np.float32)
+            size = np.where(np.abs(size) < 1e-7, 1e-7, size)
+            value = (positions[corner_vert] - loc) / (2 * size) + 0.5
+        if value is None:
+            missing.append(name)
+        else:
+            out[name] = np.ascontiguousarray(value, np.float32)
+    return out, missing
+
+
+def read_raw(mesh, attribute_names=()) -> RawMesh | None:
+    """The attribute buffers of a mesh (memcpy-fast foreach_get) and the
+    per-corner attributes ``attribute_names`` (nodes.py's names); None
     without faces."""
     n_poly = len(mesh.polygons)
     n_vert = len(mesh.vertices)
@@ -133,8 +232,12 @@ def read_raw(mesh) -> RawMesh | None:
         mat_attr.data.foreach_get("value", face_slot)
     else:
         face_slot = np.zeros(n_poly, np.int32)
-    return RawMesh(positions.reshape(-1, 3), corner_vert, corner_normals.reshape(-1, 3),
-                   loop_start, loop_total, face_slot, ngon_loops, ngon_poly)
+    positions = positions.reshape(-1, 3)
+    extra, missing = ({}, [])
+    if attribute_names:
+        extra, missing = _read_attributes(mesh, attribute_names, corner_vert, loop_start, loop_total, positions)
+    return RawMesh(positions, corner_vert, corner_normals.reshape(-1, 3),
+                   loop_start, loop_total, face_slot, ngon_loops, ngon_poly, extra, missing)
 
 
 def assemble(raws: list, matrices: np.ndarray | None = None):
@@ -147,7 +250,9 @@ def assemble(raws: list, matrices: np.ndarray | None = None):
     (Scene.drop_degenerate_triangles: relative to the batch's diagonal).
 
     Returns vertices (T,3,3), unit normals (T,3,3), slot (T,) int32, mesh
-    index (T,) int32, number of degenerate triangles dropped.
+    index (T,) int32, number of degenerate triangles dropped, and the
+    per-corner attributes {name: (T,3,C)} (zeros where a mesh lacks one;
+    tangents transformed like positions' directions and normalised).
     """
     n_v = np.array([r.positions.shape[0] for r in raws])
     n_l = np.array([r.corner_vert.shape[0] for r in raws])
@@ -198,6 +303,24 @@ def assemble(raws: list, matrices: np.ndarray | None = None):
     slot = face_slot[tri_poly]
     mesh_index = poly_mesh[tri_poly]
 
+    names = sorted({k for r in raws for k in r.attributes})
+    tri_attrs = {}
+    for name in names:
+        c = attribute_channels(name)
+        parts = []
+        for i, r in enumerate(raws):
+            a = r.attributes.get(name)
+            if a is None:
+                a = np.zeros((n_l[i], c), np.float32)
+            elif name.startswith("tangent:") and matrices is not None:
+                a = a.copy()
+                a[:, :3] = a[:, :3] @ np.asarray(matrices[i], np.float32)[:3, :3].T
+            parts.append(a[:, :c] if a.shape[1] >= c else np.pad(a, ((0, 0), (0, c - a.shape[1]))))
+        flat = np.concatenate(parts) if len(parts) > 1 else parts[0]
+        tri_attrs[name] = np.take(flat, tri_loops, axis=0)  # (T,3,C)
+        if name.startswith("tangent:"):
+            _normalise_rows(tri_attrs[name][..., :3])
+
     lo = np.array([world_pos[:, k].min() for k in range(3)])
     hi = np.array([world_pos[:, k].max() for k in range(3)])
     diag2 = max(float(np.sum((hi - lo) ** 2)), 1e-24)
@@ -208,23 +331,30 @@ def assemble(raws: list, matrices: np.ndarray | None = None):
     if degenerate:
         vertices, normals = vertices[keep], normals[keep]
         slot, mesh_index = slot[keep], mesh_index[keep]
+        tri_attrs = {k: v[keep] for k, v in tri_attrs.items()}
     vertices = np.ascontiguousarray(vertices)
     normals = np.ascontiguousarray(normals)
     _normalise_normals(vertices, normals)
-    return vertices, normals, slot.astype(np.int32), mesh_index, degenerate
+    return vertices, normals, slot.astype(np.int32), mesh_index, degenerate, tri_attrs
 
 
-def read_mesh(mesh) -> LocalMesh | None:
+def _normalise_rows(v: np.ndarray) -> None:
+    """Unit vectors in place along the last axis (zero rows stay zero)."""
+    length = np.sqrt(np.einsum("...i,...i->...", v, v))
+    v /= np.maximum(length, 1e-30)[..., None]
+
+
+def read_mesh(mesh, attribute_names=()) -> LocalMesh | None:
     """A Blender mesh -> LocalMesh in object space (None without faces)."""
-    raw = read_raw(mesh)
+    raw = read_raw(mesh, attribute_names)
     return local_mesh(raw) if raw is not None else None
 
 
 def local_mesh(raw: RawMesh) -> LocalMesh | None:
-    vertices, normals, slot, _, degenerate = assemble([raw])
+    vertices, normals, slot, _, degenerate, attrs = assemble([raw])
     if vertices.shape[0] == 0:
         return None
-    return LocalMesh(vertices, normals, slot, degenerate)
+    return LocalMesh(vertices, normals, slot, degenerate, attrs)
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -328,11 +458,17 @@ def export_meshes(depsgraph, material_table) -> MeshExport:
             continue
         matrix = np.array(mw, np.float32)
 
+        mats = [material_table.index(slot.material) for slot in ob.material_slots]
+        needed = set()
+        for idx in mats:
+            program = material_table.infos[idx].program
+            if program is not None:
+                needed.update(program.attributes)
         if ob_type == 'MESH':
             data = ob.data
             key = ("mesh", data.as_pointer())
             if key not in cache:
-                cache[key] = read_raw(data)
+                cache[key] = read_raw(data, needed)
         else:
             key = ("to_mesh", ob.as_pointer(), ob.data.as_pointer() if ob.data else 0)
             if key not in cache:
@@ -341,16 +477,24 @@ def export_meshes(depsgraph, material_table) -> MeshExport:
                 except RuntimeError:
                     mesh = None
                 try:
-                    cache[key] = read_raw(mesh) if mesh is not None else None
+                    cache[key] = read_raw(mesh, needed) if mesh is not None else None
                 finally:
                     ob.to_mesh_clear()
         if cache[key] is None:
             continue
+        for miss in cache[key].missing:
+            if ("attr", name, miss) not in warned:
+                warned.add(("attr", name, miss))
+                what = miss.split(":", 1)
+                label = {"uv": "UV map", "tangent": "UV map (for tangents)", "color": "colour attribute",
+                         "attr": "attribute"}.get(what[0], what[0])
+                warnings.append(f"Object '{name}': its materials read the {label} "
+                                f"'{what[1] if len(what) > 1 and what[1] else '(active render)'}', which it does "
+                                "not have (or it has n-gons, for tangents); zeros are used")
 
         map_key = (ob.as_pointer(), key)
         slot_map = slot_maps.get(map_key)
         if slot_map is None:
-            mats = [material_table.index(s.material) for s in ob.material_slots]
             slot_map = np.array(mats or [0], np.int32)
             slot_maps[map_key] = slot_map
         group = groups.setdefault(key, ([], [], []))
@@ -365,11 +509,12 @@ def export_meshes(depsgraph, material_table) -> MeshExport:
     single = [key for key, g in groups.items() if len(g[0]) == 1]
     multi = [key for key, g in groups.items() if len(g[0]) > 1]
     parts_v, parts_n, parts_m, parts_o = [], [], [], []
+    parts_a: list = []  # per part: {name: (T_part,3,C)}
     degenerate = 0
     if single:
         raws = [cache[key] for key in single]
         mats = np.stack([groups[key][0][0] for key in single])
-        v, n, slot, mesh_index, dropped = assemble(raws, mats)
+        v, n, slot, mesh_index, dropped, single_attrs = assemble(raws, mats)
         maps = [groups[key][1][0] for key in single]
         n_slots = np.array([m.shape[0] for m in maps])
         map_off = np.concatenate([[0], np.cumsum(n_slots)[:-1]])
@@ -380,6 +525,7 @@ def export_meshes(depsgraph, material_table) -> MeshExport:
         parts_n.append(n)
         parts_m.append(flat_maps[map_off[mesh_index] + slot].astype(np.int32))
         parts_o.append(np.array([groups[key][2][0] for key in single], np.int32)[mesh_index])
+        parts_a.append(single_attrs)
         degenerate += dropped
     locals_ = {key: local_mesh(cache[key]) for key in multi}
     multi = [key for key in multi if locals_[key] is not None]
@@ -388,6 +534,8 @@ def export_meshes(depsgraph, material_table) -> MeshExport:
         mv = np.empty((total_multi, 3, 3), np.float32)
         mn = np.empty((total_multi, 3, 3), np.float32)
         mm = np.empty(total_multi, np.int32)
+        names = sorted({k for key in multi for k in locals_[key].attributes})
+        ma = {name: np.zeros((total_multi, 3, attribute_channels(name)), np.float32) for name in names}
         offset = 0
         for key in multi:
             matrices, maps, _objects = groups[key]
@@ -402,12 +550,20 @@ def export_meshes(depsgraph, material_table) -> MeshExport:
             else:
                 for i, slot_map in enumerate(maps):
                     out_m[i] = slot_map[np.clip(local.slot, 0, slot_map.shape[0] - 1)]
+            mats_k = np.stack(matrices).astype(np.float32)
+            for name, a in local.attributes.items():
+                out_a = ma[name][offset:offset + k * t].reshape(k, t, 3, -1)
+                out_a[:] = a[None]
+                if name.startswith("tangent:"):  # directions: by each instance's matrix
+                    out_a[..., :3] = np.einsum("kij,ktcj->ktci", mats_k[:, :3, :3], out_a[..., :3])
+                    _normalise_rows(out_a[..., :3])
             offset += k * t
             degenerate += local.degenerate * k
             parts_o.append(np.repeat(np.array(groups[key][2], np.int32), t))
         parts_v.append(mv)
         parts_n.append(mn)
         parts_m.append(mm)
+        parts_a.append(ma)
     if parts_v:
         tri_vertices = np.concatenate(parts_v) if len(parts_v) > 1 else parts_v[0]
         tri_normals = np.concatenate(parts_n) if len(parts_n) > 1 else parts_n[0]
@@ -418,12 +574,18 @@ def export_meshes(depsgraph, material_table) -> MeshExport:
         tri_normals = np.zeros((0, 3, 3), np.float32)
         tri_material = np.zeros(0, np.int32)
         tri_object = np.zeros(0, np.int32)
+    attributes = {}
+    for name in sorted({k for part in parts_a for k in part}):
+        c = attribute_channels(name)
+        pieces = [part.get(name) if part.get(name) is not None else np.zeros((pv.shape[0], 3, c), np.float32)
+                  for part, pv in zip(parts_a, parts_v)]
+        attributes[name] = np.ascontiguousarray(np.concatenate(pieces) if len(pieces) > 1 else pieces[0])
     stats["triangles"] = int(tri_vertices.shape[0])
     stats["degenerate"] = degenerate
     stats["unique_meshes"] = sum(1 for v in cache.values() if v is not None)
     names = tuple(sorted(objects, key=lambda n: objects[n][0]))
     return MeshExport(tri_vertices, tri_normals, tri_material, warnings, stats, tri_object, names,
-                      np.array([objects[n][1] for n in names], np.int32))
+                      np.array([objects[n][1] for n in names], np.int32), attributes)
 
 
 def _object_id(objects: dict, inst, ob) -> int:

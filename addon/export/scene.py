@@ -96,6 +96,7 @@ def _export_scene(depsgraph, settings, width, height, warnings, camera_object=No
     meshes = export_meshes(depsgraph, materials)
     warnings += meshes.warnings
     warnings += materials.warnings
+    warnings += materials.textures.warnings
     t2 = time.perf_counter()
     stats.update({k: v for k, v in meshes.stats.items()})
     if meshes.tri_vertices.shape[0] == 0:
@@ -149,6 +150,8 @@ def _export_scene(depsgraph, settings, width, height, warnings, camera_object=No
         tri_object=meshes.tri_object,
         object_names=meshes.object_names,
         object_pass_index=meshes.object_pass_index,
+        **materials.program_fields(),
+        corner_attributes=meshes.attributes,
         **camera_fields,
         **fields,
     )
@@ -172,6 +175,7 @@ def _export_scene(depsgraph, settings, width, height, warnings, camera_object=No
         lights=lc_scene.n_lights, omni=lc_scene.n_omni, oriented=lc_scene.n_oriented,
         directional=lc_scene.n_directional, materials=len(mat_names),
         emitters=int(emitters["oriented_position"].shape[0]),
+        textures=len(materials.textures.textures), texture_reads=materials.textures.reads,
         time_camera=t1 - t0, time_meshes=t2 - t1, time_lights=t3 - t2,
         time_emission=t4 - t3, time_assemble=t5 - t4, time_total=t5 - t0)
     return ExportResult(lc_scene, warnings, stats)

@@ -92,9 +92,13 @@ def test_principled_dielectric_mapping(addon):
                                       "Metallic": 0.0, "IOR": 1.5})
     info, warnings = convert_material(mat)
     assert warnings == []
-    f0 = 0.04
-    np.testing.assert_allclose(info.diffuse, np.array([0.5, 0.2, 0.1]) * (1 - f0), rtol=1e-5)
-    np.testing.assert_allclose(info.specular, [f0] * 3, rtol=1e-4)
+    # the diffuse base under the dielectric layer: 1 - E(mu), E its
+    # directional albedo (here head-on: a little below F0 = 0.04 at roughness 0.5)
+    from lightcuts_core.shader_nodes import dielectric_albedo
+    e = float(dielectric_albedo(np.array([1.0]), np.array([0.25]), np.array([0.04]))[0])
+    assert 0.03 < e < 0.04
+    np.testing.assert_allclose(info.diffuse, np.array([0.5, 0.2, 0.1]) * (1 - e), rtol=1e-5)
+    np.testing.assert_allclose(info.specular, [e] * 3, rtol=1e-3)  # E / A_phong(1)
     alpha = 0.25
     assert info.exponent == pytest.approx(2 / alpha ** 2 - 2)
 
@@ -129,7 +133,7 @@ def test_diffuse_bsdf_and_image_texture_average(addon):
     mat2.node_tree.links.new(tex.outputs["Color"], node.inputs["Base Color"])
     info2, warnings2 = convert_material(mat2)
     assert warnings2 == []
-    np.testing.assert_allclose(info2.diffuse / (1 - 0.04), [0.5, 0.0, 0.5], rtol=1e-4)
+    np.testing.assert_allclose(info2.diffuse / (1 - info2.specular[0]), [0.5, 0.0, 0.5], rtol=1e-4)
 
 
 def test_emission_is_recorded(addon):

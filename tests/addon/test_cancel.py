@@ -20,11 +20,23 @@ def test_cancel_then_render_again(empty_scene, monkeypatch):
     # (no preprocess: its own cancel checks would stop the render before
     # the tiles; test_cancel_during_vpl_tracing covers the set-up phases)
     scene.lightcuts.use_visibility_grid = False
-    calls = []
+    calls, tiles = [], []
+    real_render = engine.core_render
+
+    def counting_render(lc_scene, settings, progress=None, cancel=None, **kwargs):
+        def counted(fraction, tile=None, *rest):
+            tiles.append(1)
+            if progress is not None:
+                progress(fraction, tile, *rest)
+        return real_render(lc_scene, settings, progress=counted, cancel=cancel, **kwargs)
 
     def test_break(self):
         calls.append(1)
-        return len(calls) > 1  # the engine's own check after export passes
+        # the engine's own check after export passes; then Esc once a tile is done
+        # (not a poll count: a slow first tile would be cancelled before it ends)
+        return len(calls) > 1 and len(tiles) >= 1
+
+    monkeypatch.setattr(engine, "core_render", counting_render)
 
     # Blender's own test_break (an RNA function) cannot be replaced from
     # Python; the engine polls it through cancel_requested().

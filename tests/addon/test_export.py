@@ -145,11 +145,13 @@ def test_multi_material_mesh(empty_scene):
     per_tri = [names[i] for i in lc.tri_material]
     assert per_tri == ["Red"] * 2 + ["Green"] * 2 + ["Blue"] * 4
     np.testing.assert_allclose(lc.mat_diffuse[names.index("Green")], [0, 0.8, 0], atol=1e-6)
-    # faces without a material use the default grey
+    # faces without a material use Blender's default surface: a Principled
+    # BSDF at its defaults (base 0.8 under its dielectric layer), per point
     ob.data.materials.clear()
     lc2, _ = exported(scene)
     assert set(lc2.tri_material.tolist()) == {0}
-    np.testing.assert_allclose(lc2.mat_diffuse[0], [0.8, 0.8, 0.8])
+    assert lc2.mat_program and lc2.mat_program[0]
+    np.testing.assert_allclose(lc2.mat_diffuse[0], 0.8 * (1 - lc2.mat_specular[0]), rtol=1e-3)
 
 
 def test_negative_scale_keeps_shading_normals(empty_scene):

@@ -32,6 +32,12 @@ def _convert(mat):
     return convert_material(mat)
 
 
+def _albedo(roughness, f0, mu=1.0):
+    """The dielectric layer's directional albedo E(mu) (shader_nodes)."""
+    from lightcuts_core.shader_nodes import dielectric_albedo
+    return float(dielectric_albedo(np.array([mu]), np.array([roughness ** 2]), np.array([f0]))[0])
+
+
 def _principled(name, **inputs):
     mat, nt, out = _material(name)
     node = _node(nt, 'ShaderNodeBsdfPrincipled', **inputs)
@@ -48,8 +54,9 @@ def test_principled_alpha_is_coverage_of_unchanged_terms(addon):
                                  "Emission Color": (1.0, 1.0, 1.0, 1.0), "Emission Strength": 2.0})
     info, warnings = _convert(mat)
     assert info.alpha == pytest.approx(0.3)
-    np.testing.assert_allclose(info.diffuse, np.array([0.2, 0.6, 0.1]) * 0.96, rtol=1e-5)
-    np.testing.assert_allclose(info.specular, 0.04, rtol=1e-4)
+    e = _albedo(0.5, 0.04)   # the specular layer's albedo seen head-on
+    np.testing.assert_allclose(info.diffuse, np.array([0.2, 0.6, 0.1]) * (1 - e), rtol=1e-5)
+    np.testing.assert_allclose(info.specular, e, rtol=1e-3)  # E / A_phong(1) (A = 1.0003)
     np.testing.assert_allclose(info.emission, 2.0, rtol=1e-5)
     table = MaterialTable()
     table.index(mat)
@@ -73,8 +80,10 @@ def test_principled_transmission_is_a_dielectric_interface(addon):
     assert info.ior == pytest.approx(1.45)
     f0 = ((1.45 - 1) / (1.45 + 1)) ** 2
     rest = 0.8 * 0.25
-    np.testing.assert_allclose(info.diffuse, rest * base * (1 - f0), rtol=1e-4)
-    np.testing.assert_allclose(info.specular, rest * f0 + 0.2 * base, rtol=1e-4)
+    e = _albedo(0.0, f0)      # smooth: the Fresnel reflectance head-on, F0
+    assert e == pytest.approx(f0, rel=1e-4)
+    np.testing.assert_allclose(info.diffuse, rest * base * (1 - e), rtol=1e-4)
+    np.testing.assert_allclose(info.specular, rest * e + 0.2 * base, rtol=1e-3)
     assert not any("roughness" in w for w in warnings), warnings
 
 

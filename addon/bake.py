@@ -1,0 +1,266 @@
+"""Node graphs the core does not evaluate (Noise, Voronoi, Wave, Brick...)
+baked to images with Blender's own Cycles bake, then looked up per hit.
+
+For every mesh object with a UV map and every material socket fed by an
+unsupported node (addon/export/nodes.py names them), the socket's value is
+baked over the object's active render UV map: an Emission shader of that
+value is wired to the material's output for the bake only, Cycles bakes
+``EMIT`` into a float image (Non-Color, BAKE_RESOLUTION pixels square,
+margin 4 px), and the tree is restored. The image is named
+``LC bake <key>`` and packed; ``key`` hashes the node sub-graph feeding the
+socket (node types, settings, input values), the mesh (positions and UVs)
+and the resolution, so an unchanged material and mesh is baked once and
+reused (by this and later renders of the file); a change bakes again.
+nodes.py looks the image up by (material, node, output) and reads it with a
+Linear lookup on the active UV map.
+
+When: Blender does not allow a bake inside a render job (measured with
+bpy 5.0.1: ``bpy.ops.object.bake`` called from ``RenderEngine.render``
+hands the bake to the running engine, not to Cycles: it returns FINISHED
+with an empty image and the render's engine instance is freed). It works
+before the render starts, so the bake runs in a pre-render step: the
+``render_pre`` handler registered here bakes when Blender runs in
+background (``blender -b ... -f 1``, ``lightcuts-render``, the bpy module:
+the handler runs on the main thread there); in the interactive UI the
+render job's handlers run on its own thread, where operators are unsafe,
+so the Render button does not bake: the operator ``lightcuts.bake_procedurals``
+(Render menu > Bake Lightcuts Procedurals) does it, and the engine's
+warnings name it for every socket still unbaked.
+
+Not baked (a warning names material, node and socket; the socket's own
+value is used): objects without a UV map, materials used by more than one
+object (one image cannot hold several UV layouts), shader-typed outputs.
+"""
+
+from __future__ import annotations
+
+import hashlib
+
+import bpy
+import numpy as np
+
+from .export.nodes import bake_sources
+
+BAKE_RESOLUTION = 256
+PREFIX = "LC bake "
+
+
+def _subgraph_digest(node, out_name, h, seen):
+    """Feed the description of ``node`` and everything upstream into h."""
+    key = node.as_pointer()
+    h.update(f"{node.bl_idname}/{out_name}/".encode())
+    if key in seen:
+        return
+    seen.add(key)
+    for prop in node.bl_rna.properties:
+        if prop.is_readonly or prop.type not in {'ENUM', 'BOOLEAN', 'INT', 'FLOAT', 'STRING'}:
+            continue
+        if prop.identifier in {"name", "label", "location", "width", "height", "select", "hide",
+                               "show_options", "show_preview", "show_texture", "use_custom_color"}:
+            continue
+        try:
+            value = getattr(node, prop.identifier)
+        except AttributeError:
+            continue
+        h.update(f"{prop.identifier}={value!r};".encode()
+                 if not hasattr(value, "__len__") or isinstance(value, str)
+                 else f"{prop.identifier}={tuple(value)!r};".encode())
+    for sock in node.inputs:
+        if sock.is_linked and sock.links[0].is_valid and not sock.links[0].is_muted:
+            link = sock.links[0]
+            h.update(f"<{sock.identifier}".encode())
+            _subgraph_digest(link.from_node, link.from_socket.identifier, h, seen)
+        elif hasattr(sock, "default_value"):
+            v = sock.default_value
+            h.update(f"{sock.identifier}:{tuple(v) if hasattr(v, '__len__') else v!r};".encode())
+
+
+def bake_key(node, out_socket, mesh, resolution=BAKE_RESOLUTION) -> str:
+    h = hashlib.sha1()
+    _subgraph_digest(node, out_socket.identifier, h, set())
+    n = len(mesh.vertices)
+    pos = np.empty(n * 3, np.float32)
+    mesh.attributes["position"].data.foreach_get("vector", pos)
+    h.update(pos.tobytes())
+    uv = next((u for u in mesh.uv_layers if u.active_render), None)
+    if uv is not None:
+        buf = np.empty(len(mesh.loops) * 2, np.float32)
+        mesh.attributes[uv.name].data.foreach_get("vector", buf)
+        h.update(buf.tobytes())
+    h.update(f"res={resolution}".encode())
+    return h.hexdigest()[:16]
+
+
+def baked_image(material, node, out_socket):
+    """The baked image of (material, node, output) or None (nodes.py)."""
+    for image in bpy.data.images:
+        if image.name.startswith(PREFIX) and image.get("lightcuts_material") == material.name \
+                and image.get("lightcuts_node") == node.name and image.get("lightcuts_socket") == out_socket.identifier \
+                and image.get("lightcuts_valid", False):
+            return image
+    return None
+
+
+def _users(scene):
+    """material name -> list of mesh objects using it (visible objects of the scene)."""
+    users: dict = {}
+    for ob in scene.objects:
+        if ob.type != 'MESH' or ob.hide_render:
+            continue
+        for slot in ob.material_slots:
+            if slot.material is not None:
+                users.setdefault(slot.material.name, [])
+                if ob not in users[slot.material.name]:
+                    users[slot.material.name].append(ob)
+    return users
+
+
+def bake_procedurals(scene, resolution=BAKE_RESOLUTION) -> tuple[int, list[str]]:
+    """Bake every unbaked (or changed) unsupported socket of the scene's
+    materials. Returns (images baked, warnings). Must run outside a render
+    job (see the module docstring)."""
+    warnings: list[str] = []
+    baked = 0
+    users = _users(scene)
+    for mat_name, objects in users.items():
+        material = bpy.data.materials.get(mat_name)
+        if material is None or material.node_tree is None:
+            continue
+        sources = bake_sources(material)
+        if not sources:
+            continue
+        if len(objects) > 1:
+            warnings.append(f"Material '{mat_name}': used by {len(objects)} objects; its nodes "
+                            f"{', '.join(sorted({n.name for n, _ in sources}))} are not baked (one image "
+                            "cannot hold several UV layouts)")
+            _invalidate(material)
+            continue
+        ob = objects[0]
+        if not ob.data.uv_layers:
+            warnings.append(f"Material '{mat_name}': object '{ob.name}' has no UV map; its nodes "
+                            f"{', '.join(sorted({n.name for n, _ in sources}))} are not baked")
+            _invalidate(material)
+            continue
+        for node, out in sources:
+            key = bake_key(node, out, ob.data, resolution)
+            name = PREFIX + key
+            image = bpy.data.images.get(name)
+            if image is not None and image.get("lightcuts_valid", False):
+                _tag(image, material, node, out)
+                continue
+            image = _bake_one(scene, ob, material, node, out, name, resolution)
+            if image is None:
+                warnings.append(f"Material '{mat_name}': the bake of '{node.name}' output '{out.name}' failed")
+                continue
+            _tag(image, material, node, out)
+            baked += 1
+    return baked, warnings
+
+
+def _tag(image, material, node, out):
+    # one valid image per (material, node, output): older bakes of it are dropped
+    for other in list(bpy.data.images):
+        if other is not image and other.name.startswith(PREFIX) and other.get("lightcuts_material") == material.name \
+                and other.get("lightcuts_node") == node.name and other.get("lightcuts_socket") == out.identifier:
+            other["lightcuts_valid"] = False
+    image["lightcuts_material"] = material.name
+    image["lightcuts_node"] = node.name
+    image["lightcuts_socket"] = out.identifier
+    image["lightcuts_valid"] = True
+
+
+def _invalidate(material):
+    for image in bpy.data.images:
+        if image.name.startswith(PREFIX) and image.get("lightcuts_material") == material.name:
+            image["lightcuts_valid"] = False
+
+
+def _bake_one(scene, ob, material, node, out, name, resolution):
+    nt = material.node_tree
+    output = nt.get_output_node('CYCLES') or nt.get_output_node('ALL')
+    if output is None:
+        return None
+    surface = output.inputs["Surface"]
+    old = surface.links[0].from_socket if surface.is_linked else None
+    emission = nt.nodes.new('ShaderNodeEmission')
+    tex = nt.nodes.new('ShaderNodeTexImage')
+    image = bpy.data.images.new(name, resolution, resolution, alpha=False, float_buffer=True)
+    image.colorspace_settings.name = "Non-Color"
+    tex.image = image
+    previous_active = nt.nodes.active
+    previous_engine = scene.render.engine
+    previous_samples = scene.cycles.samples
+    try:
+        nt.links.new(out, emission.inputs["Color"])
+        emission.inputs["Strength"].default_value = 1.0
+        nt.links.new(emission.outputs[0], surface)
+        nt.nodes.active = tex
+        scene.render.engine = 'CYCLES'
+        scene.cycles.samples = 1          # an emission bake of a texture is exact at one sample
+        with bpy.context.temp_override(scene=scene, object=ob, active_object=ob, selected_objects=[ob],
+                                       selected_editable_objects=[ob]):
+            result = bpy.ops.object.bake(type='EMIT', margin=4, use_clear=True)
+        if 'FINISHED' not in result:
+            bpy.data.images.remove(image)
+            return None
+        image.pack()
+        return image
+    except RuntimeError:
+        bpy.data.images.remove(image)
+        return None
+    finally:
+        nt.nodes.remove(emission)
+        nt.nodes.remove(tex)
+        if old is not None:
+            nt.links.new(old, surface)
+        nt.nodes.active = previous_active
+        scene.render.engine = previous_engine
+        scene.cycles.samples = previous_samples
+
+
+class LIGHTCUTS_OT_bake_procedurals(bpy.types.Operator):
+    """Bake the node graphs Lightcuts does not evaluate (Noise, Voronoi...) to images with Cycles"""
+
+    bl_idname = "lightcuts.bake_procedurals"
+    bl_label = "Bake Lightcuts Procedurals"
+    bl_options = {'REGISTER'}
+
+    def execute(self, context):
+        n, warnings = bake_procedurals(context.scene)
+        for w in warnings:
+            self.report({'WARNING'}, w)
+        self.report({'INFO'}, f"Lightcuts: {n} procedural texture(s) baked")
+        return {'FINISHED'}
+
+
+def _menu(self, context):
+    self.layout.operator(LIGHTCUTS_OT_bake_procedurals.bl_idname)
+
+
+_IN_PRE = [False]
+
+
+@bpy.app.handlers.persistent
+def render_pre(scene, *args):
+    """Background renders with the Lightcuts engine bake first (main thread)."""
+    if not bpy.app.background or scene.render.engine != 'LIGHTCUTS' or _IN_PRE[0]:
+        return
+    _IN_PRE[0] = True
+    try:
+        bake_procedurals(scene)
+    finally:
+        _IN_PRE[0] = False
+
+
+def register():
+    bpy.utils.register_class(LIGHTCUTS_OT_bake_procedurals)
+    bpy.types.TOPBAR_MT_render.append(_menu)
+    if render_pre not in bpy.app.handlers.render_pre:
+        bpy.app.handlers.render_pre.append(render_pre)
+
+
+def unregister():
+    if render_pre in bpy.app.handlers.render_pre:
+        bpy.app.handlers.render_pre.remove(render_pre)
+    bpy.types.TOPBAR_MT_render.remove(_menu)
+    bpy.utils.unregister_class(LIGHTCUTS_OT_bake_procedurals)

@@ -1,0 +1,628 @@
+"""Blender shader node trees -> lightcuts_core.shader_nodes programs.
+
+``build_program(material, textures)`` walks the tree from the Material
+Output's Surface input and emits one operation per node output it reaches
+(memoised: a node feeding several inputs is evaluated once). Supported
+nodes (vectorised in the core, Cycles' semantics):
+
+- shaders: Principled, Diffuse, Glossy (Blender 5.0's ShaderNodeBsdfAnisotropic),
+  Metallic, Emission, Transparent, Glass, Refraction, Mix Shader, Add Shader;
+- inputs: Texture Coordinate (UV, Generated, Object, Normal), UV Map,
+  Color Attribute, Attribute (geometry: a UV map or colour attribute by
+  name), Geometry (Position, Normal, True Normal, Incoming), Value, RGB;
+- textures: Image Texture (flat projection; Linear/Closest; Repeat,
+  Extend, Clip, Mirror; sRGB / Non-Color / linear), Checker, Gradient;
+- converters and colour: Mapping, Math, Vector Math, Mix (float, vector,
+  colour with the common blend modes), Color Ramp, RGB Curves,
+  Separate/Combine XYZ and Color (RGB mode), Invert, Hue/Saturation/Value,
+  Bright/Contrast, Gamma, Clamp, Map Range (linear), Normal Map (tangent
+  space), Bump, Reroute.
+
+Anything else is named in a warning (material, node, the socket it
+feeds) and replaced by the socket's own value (a shader node by a grey
+diffuse). Socket type conversions follow Blender: colour -> float is the
+luminance, vector -> float the mean, float -> vector/colour repeats it.
+
+Attribute names: "uv:NAME" (a UV map; "uv:" = each mesh's active render
+UV map), "color:NAME" ("color:" = the active render colour attribute),
+"tangent:NAME" (Blender's MikkTSpace tangents of that UV map),
+"generated", "object"; mesh.py reads the ones the programs ask for.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from lightcuts_core import shader_nodes
+from lightcuts_core.textures import ImageTexture
+
+LUT_SIZE = 256  # Cycles' RAMP_TABLE_SIZE
+_LINEAR_SPACES = {"Non-Color", "Linear Rec.709", "Linear", "Raw", "Linear CIE-XYZ D65",
+                  "Linear Rec.2020", "Linear FilmLight E-Gamut", "Generic Data", "Linear CIE-XYZ E"}
+_SRGB_SPACES = {"sRGB", "sRGB - Texture"}
+
+
+def srgb_to_linear(c: np.ndarray) -> np.ndarray:
+    return np.where(c <= 0.04045, c / 12.92, ((np.maximum(c, 0) + 0.055) / 1.055) ** 2.4)
+
+
+class TextureTable:
+    """The images of one export, each read once (``Image.pixels`` into a
+    float array, converted to linear) and mip-mapped by the core."""
+
+    def __init__(self):
+        self.textures: list[ImageTexture] = []
+        self.index_of: dict = {}
+        self.warnings: list[str] = []
+        self.reads = 0
+
+    def index(self, image) -> int | None:
+        key = image.as_pointer()
+        if key in self.index_of:
+            return self.index_of[key]
+        w, h = image.size
+        channels = image.channels
+        if w * h == 0 or channels < 1:
+            self.warnings.append(f"Image '{image.name}': no pixels (missing file?); rendered black")
+            idx = None
+        else:
+            px = np.empty(w * h * channels, np.float32)
+            image.pixels.foreach_get(px)
+            self.reads += 1
+            px = px.reshape(h, w, channels)
+            if channels == 4:
+                rgba = px  # no copy
+            else:
+                rgba = np.ones((h, w, 4), np.float32)
+                rgba[..., :3] = px[..., :3] if channels >= 3 else px[..., :1]
+                if channels == 2:
+                    rgba[..., 3] = px[..., 1]
+            space = image.colorspace_settings.name
+            # 8-bit sRGB: interpolated encoded, converted after the lookup (as Cycles)
+            srgb = space in _SRGB_SPACES and not image.is_float
+            if space in _SRGB_SPACES and image.is_float:
+                rgba[..., :3] = srgb_to_linear(rgba[..., :3])
+            elif space not in _LINEAR_SPACES and space not in _SRGB_SPACES:
+                self.warnings.append(f"Image '{image.name}': colour space '{space}' is read as linear")
+            idx = len(self.textures)
+            self.textures.append(ImageTexture(image.name, rgba, srgb))
+        self.index_of[key] = idx
+        return idx
+
+
+def _linked(socket):
+    """(from_node, from_socket) feeding ``socket``, skipping reroutes and
+    muted nodes (their pass-through); None when unlinked."""
+    seen = 0
+    while socket is not None and socket.is_linked and seen < 256:
+        seen += 1
+        link = socket.links[0]
+        if not link.is_valid or link.is_muted:
+            return None
+        node, out = link.from_node, link.from_socket
+        if node.bl_idname == 'NodeReroute':
+            socket = node.inputs[0]
+            continue
+        if node.mute:
+            # a muted node passes its first input of the same type through
+            match = next((i for i in node.inputs if i.type == out.type), None)
+            if match is None:
+                return None
+            socket = match
+            continue
+        return node, out
+    return None
+
+
+_VALUE_TYPES = {'VALUE', 'INT', 'BOOLEAN'}
+
+
+class ProgramBuilder:
+    """Builds one material's program; ``problems`` collects the warnings
+    (without the material's name)."""
+
+    def __init__(self, textures: TextureTable, material=None):
+        self.textures = textures
+        self.material = material
+        self.bake_sources: list = []  # (node, output socket) not evaluated natively
+        self.ignore_baked = False
+        self.ops: list = []
+        self.n = 0
+        self.problems: list[str] = []
+        self.attributes: set = set()
+        self.texture_ids: set = set()
+        self.memo: dict = {}
+        self.varying: set = set()     # registers that differ per point
+        self.deps: dict = {}          # register -> set of op indices it depends on
+
+    # -- emitting --------------------------------------------------------------
+    def emit(self, kind, args, params=None, n_out=None, varying=False) -> int:
+        n_out = n_out or shader_nodes.OPS[kind].n_out
+        out = self.n
+        self.n += n_out
+        idx = len(self.ops)
+        self.ops.append(shader_nodes.Op(kind, out, list(args), dict(params or {})))
+        deps = {idx}
+        for a in args:
+            if isinstance(a, int):
+                deps |= self.deps.get(a, set())
+                varying = varying or a in self.varying
+        for r in range(out, out + n_out):
+            self.deps[r] = deps
+            if varying:
+                self.varying.add(r)
+        return out
+
+    def attribute(self, name, output="vector") -> int:
+        self.attributes.add(name)
+        return self.emit("attribute", [], {"name": name, "output": output}, varying=True)
+
+    # -- inputs ------------------------------------------------------------------
+    def input(self, node, key, want):
+        """The argument for input ``key`` (name or index) of ``node`` as a
+        ``want`` ('float', 'vector', 'shader'): a register, a constant, or
+        None (unconnected shader / missing socket)."""
+        sock = node.inputs[key] if isinstance(key, int) else node.inputs.get(key)
+        if sock is None:
+            return None
+        src = _linked(sock)
+        if src is None:
+            if want == 'shader':
+                return None
+            value = getattr(sock, "default_value", 0.0)
+            try:
+                vals = [float(x) for x in value][:3]
+            except TypeError:
+                vals = [float(value)]
+            if want == 'float' and len(vals) > 1:
+                vals = [float(np.dot(vals, shader_nodes.LUMINANCE))] if sock.type == 'RGBA' else [float(np.mean(vals))]
+            return vals
+        from_node, from_sock = src
+        reg = self.output(from_node, from_sock, feeds=f"'{sock.name}' of {node.name}")
+        if reg is None:
+            return self.input_default(sock, want)
+        if want == 'shader':
+            return reg if from_sock.type == 'SHADER' else None
+        if from_sock.type == 'SHADER':
+            self.problems.append(f"a shader is linked into '{sock.name}' of {node.name}; ignored")
+            return self.input_default(sock, want)
+        if want == 'float' and from_sock.type not in _VALUE_TYPES:
+            return self.emit("to_float", [reg], {"mode": "color" if from_sock.type == 'RGBA' else "vector"})
+        return reg
+
+    def input_default(self, sock, want):
+        value = getattr(sock, "default_value", 0.0)
+        try:
+            vals = [float(x) for x in value][:3]
+        except TypeError:
+            vals = [float(value)]
+        if want == 'float' and len(vals) > 1:
+            vals = [float(np.mean(vals))]
+        return vals if want != 'shader' else None
+
+    def vector_or(self, node, key, default_attr):
+        """A texture's Vector input, or its default coordinates when unlinked
+        (image textures: the active UV map; procedural: Generated)."""
+        sock = node.inputs.get(key)
+        if sock is not None and _linked(sock) is not None:
+            return self.input(node, key, 'vector')
+        return self.attribute(default_attr)
+
+    # -- outputs -----------------------------------------------------------------
+    def output(self, node, sock, feeds=""):
+        key = (node.as_pointer(), sock.identifier)
+        if key in self.memo:
+            return self.memo[key]
+        self.memo[key] = None  # cycles in the graph resolve to the default
+        reg = self._build(node, sock, feeds)
+        self.memo[key] = reg
+        return reg
+
+    def _unsupported(self, node, feeds, what="", sock=None):
+        if sock is not None and self.material is not None:
+            image = None if self.ignore_baked else _baked_image(self.material, node, sock)
+            if image is not None:
+                # baked through Cycles (addon/bake.py): looked up on the active UV map
+                idx = self.textures.index(image)
+                if idx is not None:
+                    self.texture_ids.add(idx)
+                    return self.emit("tex_image", [self.attribute("uv:")],
+                                     {"texture": idx, "interpolation": "Linear", "extension": "EXTEND",
+                                      "footprint_attr": "uv:"}, varying=True)
+            self.bake_sources.append((node, sock))
+        detail = f" {what}" if what else ""
+        hint = " (Render > Bake Lightcuts Procedurals bakes it)" if sock is not None else ""
+        self.problems.append(f"node '{node.name}' ({node.bl_idname}){detail} is not supported"
+                             + (f" (it feeds {feeds})" if feeds else "") + "; using the socket's own value" + hint)
+        return None
+
+    def _build(self, node, sock, feeds):
+        kind = node.bl_idname
+        name = sock.name
+        method = getattr(self, "_n_" + kind, None)
+        if method is None:
+            if sock.type == 'SHADER':
+                self.problems.append(f"shader node '{node.name}' ({kind}) is not supported; using grey "
+                                     "diffuse in its place")
+                return self.emit("bsdf_diffuse", [[0.8, 0.8, 0.8], None])
+            return self._unsupported(node, feeds, sock=sock)
+        return method(node, sock, name, feeds)
+
+    # shaders ------------------------------------------------------------------
+    def _n_ShaderNodeBsdfPrincipled(self, node, sock, name, feeds):
+        f, v = 'float', 'vector'
+        for key in ("Coat Weight", "Sheen Weight", "Subsurface Weight", "Thin Film Thickness"):
+            s = node.inputs.get(key)
+            if s is not None and (s.is_linked or s.default_value > 0):
+                self.problems.append(f"'{key}' of {node.name} is not supported (ignored)")
+        self._normal_warning(node)
+        return self.emit("principled", [
+            self.input(node, "Base Color", v), self.input(node, "Metallic", f), self.input(node, "Roughness", f),
+            self.input(node, "IOR", f), self.input(node, "Alpha", f), self._normal_in(node),
+            self.input(node, "Specular IOR Level", f), self.input(node, "Specular Tint", v),
+            self.input(node, "Transmission Weight", f), self.input(node, "Emission Color", v),
+            self.input(node, "Emission Strength", f)])
+
+    def _normal_in(self, node):
+        s = node.inputs.get("Normal")
+        if s is None or _linked(s) is None:
+            return None
+        return self.input(node, "Normal", 'vector')
+
+    def _normal_warning(self, node):
+        pass
+
+    def _n_ShaderNodeBsdfDiffuse(self, node, sock, name, feeds):
+        return self.emit("bsdf_diffuse", [self.input(node, "Color", 'vector'), self._normal_in(node)])
+
+    def _n_ShaderNodeBsdfAnisotropic(self, node, sock, name, feeds):
+        aniso = node.inputs.get("Anisotropy")
+        if aniso is not None and (aniso.is_linked or abs(aniso.default_value) > 1e-4):
+            self.problems.append(f"'Anisotropy' of {node.name} is not supported (isotropic)")
+        return self.emit("bsdf_glossy", [self.input(node, "Color", 'vector'), self.input(node, "Roughness", 'float'),
+                                         self._normal_in(node)])
+
+    _n_ShaderNodeBsdfGlossy = _n_ShaderNodeBsdfAnisotropic
+
+    def _n_ShaderNodeBsdfMetallic(self, node, sock, name, feeds):
+        return self.emit("bsdf_glossy", [self.input(node, "Base Color", 'vector'),
+                                         self.input(node, "Roughness", 'float'), self._normal_in(node)])
+
+    def _n_ShaderNodeEmission(self, node, sock, name, feeds):
+        return self.emit("emission", [self.input(node, "Color", 'vector'), self.input(node, "Strength", 'float')])
+
+    def _n_ShaderNodeBsdfTransparent(self, node, sock, name, feeds):
+        return self.emit("transparent", [self.input(node, "Color", 'vector')])
+
+    def _dielectric(self, node, reflect):
+        r = node.inputs.get("Roughness")
+        if r is not None and (r.is_linked or r.default_value > ROUGH_GLASS):
+            self.problems.append(f"roughness of '{node.name}' ({node.bl_idname}) is rendered as smooth (roughness 0)")
+        return self.emit("dielectric", [self.input(node, "Color", 'vector'), self.input(node, "IOR", 'float'),
+                                        self._normal_in(node)], {"reflect": reflect})
+
+    def _n_ShaderNodeBsdfGlass(self, node, sock, name, feeds):
+        return self._dielectric(node, True)
+
+    def _n_ShaderNodeBsdfRefraction(self, node, sock, name, feeds):
+        return self._dielectric(node, False)
+
+    def _n_ShaderNodeMixShader(self, node, sock, name, feeds):
+        return self.emit("mix_shader", [self.input(node, "Fac", 'float'), self.input(node, 1, 'shader'),
+                                        self.input(node, 2, 'shader')])
+
+    def _n_ShaderNodeAddShader(self, node, sock, name, feeds):
+        return self.emit("add_shader", [self.input(node, 0, 'shader'), self.input(node, 1, 'shader')])
+
+    # inputs -------------------------------------------------------------------
+    def _n_ShaderNodeValue(self, node, sock, name, feeds):
+        return self.emit("const", [[float(node.outputs[0].default_value)]])
+
+    def _n_ShaderNodeRGB(self, node, sock, name, feeds):
+        return self.emit("const", [[float(x) for x in node.outputs[0].default_value[:3]]])
+
+    def _n_ShaderNodeTexCoord(self, node, sock, name, feeds):
+        if node.object is not None and name in ("Object",):
+            return self._unsupported(node, feeds, "with another object's coordinates")
+        attr = {"UV": "uv:", "Generated": "generated", "Object": "object"}.get(name)
+        if attr is not None:
+            return self.attribute(attr)
+        if name == "Normal":
+            self.problems.append(f"'Normal' of {node.name} is given in world space (Cycles: object space)")
+            return self.emit("geometry", [], {"which": "normal"}, varying=True)
+        return self._unsupported(node, feeds, f"output '{name}'")
+
+    def _n_ShaderNodeUVMap(self, node, sock, name, feeds):
+        if node.from_instancer:
+            return self._unsupported(node, feeds, "'From Instancer'")
+        return self.attribute("uv:" + node.uv_map)
+
+    def _n_ShaderNodeVertexColor(self, node, sock, name, feeds):
+        return self.attribute("color:" + node.layer_name, "alpha" if name == "Alpha" else "vector")
+
+    def _n_ShaderNodeAttribute(self, node, sock, name, feeds):
+        if node.attribute_type != 'GEOMETRY':
+            return self._unsupported(node, feeds, f"of type {node.attribute_type}")
+        if name == "Alpha":
+            return self.attribute("attr:" + node.attribute_name, "alpha")
+        reg = self.attribute("attr:" + node.attribute_name)
+        if name == "Fac":
+            return self.emit("to_float", [reg], {"mode": "color"})
+        return reg
+
+    def _n_ShaderNodeNewGeometry(self, node, sock, name, feeds):
+        which = {"Position": "position", "Normal": "normal", "True Normal": "geo_normal",
+                 "Incoming": "incoming"}.get(name)
+        if which is None:
+            return self._unsupported(node, feeds, f"output '{name}'")
+        return self.emit("geometry", [], {"which": which}, varying=True)
+
+    # textures -----------------------------------------------------------------
+    def _n_ShaderNodeTexImage(self, node, sock, name, feeds):
+        image = node.image
+        if image is None:
+            # Cycles: a texture without an image is magenta... but black in 5.0's SVM
+            # (image_texture with no slot returns (0,0,0,1)); use black.
+            self.problems.append(f"Image Texture '{node.name}' has no image; rendered black")
+            return self.emit("const", [[0.0, 0.0, 0.0]]) if name == "Color" else self.emit("const", [[1.0]])
+        if image.source == 'TILED':
+            self.problems.append(f"UDIM image '{image.name}' of {node.name} is not supported: the first tile is used")
+        if node.projection != 'FLAT':
+            self.problems.append(f"projection {node.projection} of {node.name} is not supported (flat)")
+        idx = self.textures.index(image)
+        if idx is None:
+            return self.emit("const", [[0.0, 0.0, 0.0]]) if name == "Color" else self.emit("const", [[1.0]])
+        interp = node.interpolation
+        if interp not in ("Linear", "Closest"):
+            self.problems.append(f"interpolation '{interp}' of {node.name} is rendered as Linear")
+            interp = "Linear"
+        vec = self.vector_or(node, "Vector", "uv:")
+        self.texture_ids.add(idx)
+        fp_attr = self._coordinate_source(node.inputs.get("Vector"))
+        reg = self.emit("tex_image", [vec], {"texture": idx, "interpolation": interp,
+                                             "extension": node.extension, "footprint_attr": fp_attr},
+                        varying=True)
+        return reg if name == "Color" else reg + 1
+
+    def _coordinate_source(self, sock):
+        """The attribute name a texture's coordinates derive from (for the mip
+        level's scale), following Mapping / reroutes; 'uv:' when unlinked."""
+        cur = sock
+        for _ in range(16):
+            if cur is None:
+                return None
+            src = _linked(cur)
+            if src is None:
+                return "uv:"
+            node, out = src
+            if node.bl_idname == 'ShaderNodeUVMap':
+                return "uv:" + node.uv_map
+            if node.bl_idname == 'ShaderNodeTexCoord':
+                return {"UV": "uv:", "Generated": "generated", "Object": "object"}.get(out.name)
+            if node.bl_idname == 'ShaderNodeMapping':
+                cur = node.inputs.get("Vector")
+                continue
+            return None
+        return None
+
+    def _n_ShaderNodeTexChecker(self, node, sock, name, feeds):
+        reg = self.emit("tex_checker", [self.vector_or(node, "Vector", "generated"),
+                                        self.input(node, "Color1", 'vector'), self.input(node, "Color2", 'vector'),
+                                        self.input(node, "Scale", 'float')], varying=True)
+        return reg if name == "Color" else reg + 1
+
+    def _n_ShaderNodeTexGradient(self, node, sock, name, feeds):
+        reg = self.emit("tex_gradient", [self.vector_or(node, "Vector", "generated")],
+                        {"type": node.gradient_type}, varying=True)
+        return reg if name == "Color" else reg + 1
+
+    # converters ---------------------------------------------------------------
+    def _n_ShaderNodeMapping(self, node, sock, name, feeds):
+        kind = node.vector_type
+        args = [self.input(node, "Vector", 'vector')]
+        for key in ("Location", "Rotation", "Scale"):
+            s = node.inputs.get(key)
+            args.append(self.input(node, key, 'vector') if s is not None and s.enabled else None)
+        return self.emit("mapping", args, {"type": kind})
+
+    def _n_ShaderNodeMath(self, node, sock, name, feeds):
+        op = node.operation
+        if op not in shader_nodes.MATH_OPERATIONS:
+            return self._unsupported(node, feeds, f"operation {op}")
+        args = [self.input(node, i, 'float') for i in range(3)]
+        return self.emit("math", args, {"operation": op, "clamp": bool(node.use_clamp)})
+
+    def _n_ShaderNodeVectorMath(self, node, sock, name, feeds):
+        op = node.operation
+        if op not in shader_nodes.VECTOR_MATH_OPERATIONS:
+            return self._unsupported(node, feeds, f"operation {op}")
+        args = [self.input(node, 0, 'vector'), self.input(node, 1, 'vector'), self.input(node, 2, 'vector'),
+                self.input(node, "Scale", 'float')]
+        reg = self.emit("vector_math", args, {"operation": op})
+        return reg if name == "Vector" else reg + 1
+
+    def _n_ShaderNodeMix(self, node, sock, name, feeds):
+        dt = node.data_type
+        if dt not in ("FLOAT", "VECTOR", "RGBA"):
+            return self._unsupported(node, feeds, f"data type {dt}")
+        if dt == "RGBA" and node.blend_type not in shader_nodes.BLEND_MODES:
+            return self._unsupported(node, feeds, f"blend mode {node.blend_type}")
+        want = 'float' if dt == "FLOAT" else 'vector'
+        inputs = [s for s in node.inputs if s.enabled]
+        # enabled sockets: Factor, A, B of the data type
+        fac = inputs[0]
+        a, b = inputs[1], inputs[2]
+        idx = {s.identifier: i for i, s in enumerate(node.inputs)}
+        uniform = node.factor_mode == 'UNIFORM' if dt == "VECTOR" else True
+        return self.emit("mix", [self.input(node, idx[fac.identifier], 'float' if uniform else 'vector'),
+                                 self.input(node, idx[a.identifier], want), self.input(node, idx[b.identifier], want)],
+                         {"data_type": dt, "blend": node.blend_type, "clamp_factor": bool(node.clamp_factor),
+                          "clamp_result": bool(node.clamp_result), "uniform": uniform})
+
+    def _n_ShaderNodeMixRGB(self, node, sock, name, feeds):
+        if node.blend_type not in shader_nodes.BLEND_MODES:
+            return self._unsupported(node, feeds, f"blend mode {node.blend_type}")
+        return self.emit("mix", [self.input(node, "Fac", 'float'), self.input(node, 1, 'vector'),
+                                 self.input(node, 2, 'vector')],
+                         {"data_type": "RGBA", "blend": node.blend_type, "clamp_factor": True,
+                          "clamp_result": bool(node.use_clamp)})
+
+    def _n_ShaderNodeValToRGB(self, node, sock, name, feeds):
+        ramp = node.color_ramp
+        if ramp.color_mode != 'RGB':
+            self.problems.append(f"Color Ramp '{node.name}': colour mode {ramp.color_mode} is sampled as is")
+        xs = np.linspace(0.0, 1.0, LUT_SIZE)
+        table = [list(ramp.evaluate(float(x))) for x in xs]
+        reg = self.emit("table", [self.input(node, "Fac", 'float')],
+                        {"table": table, "mode": "ramp", "interpolate": ramp.interpolation != 'CONSTANT'})
+        if name == "Alpha":
+            return self.emit("channel", [reg], {"index": 3})
+        return reg  # (P,4): read as a colour, its first three columns
+
+    def _n_ShaderNodeRGBCurve(self, node, sock, name, feeds):
+        mapping = node.mapping
+        mapping.initialize()
+        curves = mapping.curves
+        xs = np.linspace(0.0, 1.0, LUT_SIZE)
+        # Cycles bakes C (combined) into each channel: out_c = curve_c(curve_C(x))
+        table = [[mapping.evaluate(curves[c], mapping.evaluate(curves[3], float(x))) for c in range(3)]
+                 for x in xs]
+        if mapping.clip_min_x != 0 or mapping.clip_max_x != 1:
+            pass
+        return self.emit("table", [self.input(node, "Fac", 'float'), self.input(node, "Color", 'vector')],
+                         {"table": table, "mode": "curves", "interpolate": True})
+
+    def _n_ShaderNodeSeparateXYZ(self, node, sock, name, feeds):
+        reg = self.emit("separate", [self.input(node, 0, 'vector')])
+        return reg + {"X": 0, "Y": 1, "Z": 2}[name]
+
+    def _n_ShaderNodeCombineXYZ(self, node, sock, name, feeds):
+        return self.emit("combine", [self.input(node, i, 'float') for i in range(3)])
+
+    def _n_ShaderNodeSeparateColor(self, node, sock, name, feeds):
+        if node.mode != 'RGB':
+            return self._unsupported(node, feeds, f"mode {node.mode}")
+        reg = self.emit("separate", [self.input(node, 0, 'vector')])
+        return reg + {"Red": 0, "Green": 1, "Blue": 2}[name]
+
+    def _n_ShaderNodeCombineColor(self, node, sock, name, feeds):
+        if node.mode != 'RGB':
+            return self._unsupported(node, feeds, f"mode {node.mode}")
+        return self.emit("combine", [self.input(node, i, 'float') for i in range(3)])
+
+    def _n_ShaderNodeInvert(self, node, sock, name, feeds):
+        return self.emit("invert", [self.input(node, "Fac", 'float'), self.input(node, "Color", 'vector')])
+
+    def _n_ShaderNodeHueSaturation(self, node, sock, name, feeds):
+        return self.emit("hue_sat", [self.input(node, k, 'float') for k in ("Hue", "Saturation", "Value", "Fac")]
+                         + [self.input(node, "Color", 'vector')])
+
+    def _n_ShaderNodeBrightContrast(self, node, sock, name, feeds):
+        return self.emit("bright_contrast", [self.input(node, "Color", 'vector'), self.input(node, "Bright", 'float'),
+                                             self.input(node, "Contrast", 'float')])
+
+    def _n_ShaderNodeGamma(self, node, sock, name, feeds):
+        return self.emit("gamma", [self.input(node, "Color", 'vector'), self.input(node, "Gamma", 'float')])
+
+    def _n_ShaderNodeClamp(self, node, sock, name, feeds):
+        if node.clamp_type != 'MINMAX':
+            return self._unsupported(node, feeds, f"type {node.clamp_type}")
+        x = self.input(node, "Value", 'float')
+        lo = self.emit("math", [x, self.input(node, "Min", 'float')], {"operation": "MAXIMUM"})
+        return self.emit("math", [lo, self.input(node, "Max", 'float')], {"operation": "MINIMUM"})
+
+    def _n_ShaderNodeMapRange(self, node, sock, name, feeds):
+        if node.data_type != 'FLOAT' or node.interpolation_type != 'LINEAR':
+            return self._unsupported(node, feeds, f"({node.data_type}, {node.interpolation_type})")
+        x = self.input(node, "Value", 'float')
+        fa, fb = self.input(node, "From Min", 'float'), self.input(node, "From Max", 'float')
+        ta, tb = self.input(node, "To Min", 'float'), self.input(node, "To Max", 'float')
+        num = self.emit("math", [x, fa], {"operation": "SUBTRACT"})
+        den = self.emit("math", [fb, fa], {"operation": "SUBTRACT"})
+        t = self.emit("math", [num, den], {"operation": "DIVIDE", "clamp": bool(node.clamp)})
+        span = self.emit("math", [tb, ta], {"operation": "SUBTRACT"})
+        return self.emit("math", [t, span, ta], {"operation": "MULTIPLY_ADD"})
+
+    def _n_ShaderNodeNormalMap(self, node, sock, name, feeds):
+        if node.space != 'TANGENT':
+            return self._unsupported(node, feeds, f"in {node.space} space")
+        tangent = "tangent:" + node.uv_map
+        self.attributes.add(tangent)
+        return self.emit("normal_map", [self.input(node, "Strength", 'float'), self.input(node, "Color", 'vector')],
+                         {"tangent": tangent}, varying=True)
+
+    def _n_ShaderNodeBump(self, node, sock, name, feeds):
+        height_sock = node.inputs.get("Height")
+        h = self.input(node, "Height", 'float')
+        height_ops = sorted(self.deps.get(h, set())) if isinstance(h, int) else []
+        fw = node.inputs.get("Filter Width")
+        filter_width = float(fw.default_value) if fw is not None and not fw.is_linked else 1.0
+        if height_sock is not None and not isinstance(h, int):
+            # constant height: no bump, the normal passes through
+            return self.input(node, "Normal", 'vector') if _linked(node.inputs["Normal"]) else \
+                self.emit("geometry", [], {"which": "normal"}, varying=True)
+        return self.emit("bump", [self.input(node, "Strength", 'float'), self.input(node, "Distance", 'float'),
+                                  self._normal_in(node), h],
+                         {"invert": bool(node.invert), "height_ops": height_ops,
+                          "filter_width": filter_width}, varying=True)
+
+
+ROUGH_GLASS = 0.05
+
+
+def _baked_image(material, node, sock):
+    try:
+        from ..bake import baked_image
+    except ImportError:  # outside Blender
+        return None
+    return baked_image(material, node, sock)
+
+
+def bake_sources(material) -> list:
+    """(node, output socket) pairs of ``material`` that are not evaluated
+    natively (addon/bake.py bakes them, or finds their current bake)."""
+    if material.node_tree is None:
+        return []
+    builder = ProgramBuilder(TextureTable(), material)
+    builder.ignore_baked = True
+    ntree = material.node_tree
+    output = ntree.get_output_node('CYCLES') or ntree.get_output_node('ALL')
+    src = _linked(output.inputs.get("Surface")) if output is not None else None
+    if src is None:
+        return []
+    builder.output(src[0], src[1])
+    return [(n, s) for n, s in builder.bake_sources if s.type != 'SHADER']
+
+
+def build_program(material, textures: TextureTable):
+    """(Program or None, problems) of ``material``'s node tree: None when
+    there is no Material Output or nothing is linked to its Surface input
+    (the caller handles those)."""
+    ntree = material.node_tree
+    output = ntree.get_output_node('CYCLES') or ntree.get_output_node('ALL')
+    if output is None:
+        return None, []
+    src = _linked(output.inputs.get("Surface"))
+    if src is None:
+        return None, []
+    builder = ProgramBuilder(textures, material)
+    surface = builder.output(src[0], src[1])
+    if surface is None:
+        surface = builder.emit("bsdf_diffuse", [[0.8, 0.8, 0.8], None])
+    # (a linked Displacement / Volume is named by unsupported.py)
+    # glossy lobes of different roughness merge into one (shader_nodes.resolve)
+    rough = set()
+    for op in builder.ops:
+        if op.kind in ("principled", "bsdf_glossy"):
+            r = op.args[2] if op.kind == "principled" else op.args[1]
+            rough.add(round(float(np.clip(r[0], 0, 1)), 3) if isinstance(r, list) else ("varying", op.out))
+    if len(rough) > 1:
+        shown = sorted(str(r) if not isinstance(r, tuple) else "textured" for r in rough)
+        builder.problems.append(f"glossy closures of roughness {', '.join(shown)} are rendered as one lobe "
+                                "of their weighted roughness")
+    program = shader_nodes.Program(builder.ops, builder.n, surface, sorted(builder.attributes),
+                                   sorted(builder.texture_ids))
+    program.check()
+    program.varying = surface in builder.varying or any(
+        op.kind in ("attribute", "geometry", "tex_image", "normal_map", "bump", "principled")
+        for op in builder.ops)  # the Principled BSDF's layering depends on the view
+    return program, builder.problems

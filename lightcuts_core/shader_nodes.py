@@ -1,0 +1,1070 @@
+"""Shader node programs: a material's node graph as a flat list of
+operations, evaluated vectorised over the P hit points of that material.
+
+A ``Program`` is what the add-on (addon/export/nodes.py) makes of a
+Blender node tree: ``ops`` in dependency order, each writing its outputs to
+numbered registers; every argument is a register number or a constant (a
+list of 1 or 3 floats). Values are ``(P,)`` floats, ``(P,3)`` vectors and
+colours, or ``Bundle``s of closures. The register ``surface`` holds the
+material's closure bundle. ``evaluate(program, ctx)`` runs the ops in order
+(one numpy call per operation for all P points: the loop is over the
+program's operations, never over points).
+
+Semantics follow Cycles 5.0's SVM nodes (intern/cycles/kernel/svm/*.h):
+the closure weights of closure.h (see addon/export/materials.py for the
+layering), math.h / math_util.h (safe division, power, modulo),
+mix.h / color_util.h (blend modes), ramp.h (256-entry tables, linear
+lookup), mapping.h (Euler XYZ rotation R = Rz Ry Rx), checker.h, gradient.h,
+normal_map.h (tangent space: N = x T + y B + z N, B = sign (N x T)),
+bump.h (the height at three points, the surface gradient of Mikkelsen
+2010).
+
+Inputs of a program come from the hit (``Context``): ``attribute`` (a
+per-corner attribute interpolated with the hit's barycentrics: "uv:NAME",
+"color:NAME", "tangent:NAME" (xyz + sign), "generated", "object"),
+``position``, ``normal`` (the interpolated shading normal), ``geo_normal``,
+``incoming`` (towards the viewer), and ``footprint`` (the ray's width at the
+hit, metres, for texture filtering).
+
+Programs are saved in the scene's ``.npz`` as JSON (``to_json`` /
+``from_json``); images as arrays (textures.py).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+
+from . import textures as _textures
+
+LUMINANCE = np.array([0.2126, 0.7152, 0.0722], np.float32)
+MAX_EXPONENT = 10000.0
+
+
+# ---------------------------------------------------------------------------
+# the IR
+# ---------------------------------------------------------------------------
+@dataclasses.dataclass
+class Op:
+    """One operation: ``kind`` (a key of OPS), ``out`` its first output
+    register (outputs are consecutive), ``args`` register numbers (int) or
+    constants (list of floats; None = not connected), ``params`` its
+    settings (JSON-able)."""
+
+    kind: str
+    out: int
+    args: list
+    params: dict = dataclasses.field(default_factory=dict)
+
+
+@dataclasses.dataclass
+class Program:
+    """ops in dependency order; n_registers; surface: the register of the
+    closure bundle; attributes: the per-corner attributes it reads;
+    textures: indices (into Scene.textures) it looks up."""
+
+    ops: list
+    n_registers: int
+    surface: int
+    attributes: list = dataclasses.field(default_factory=list)
+    textures: list = dataclasses.field(default_factory=list)
+
+    def to_json(self) -> str:
+        return json.dumps({"ops": [[o.kind, o.out, o.args, o.params] for o in self.ops],
+                           "n_registers": self.n_registers, "surface": self.surface,
+                           "attributes": self.attributes, "textures": self.textures})
+
+    @staticmethod
+    def from_json(text: str) -> "Program":
+        d = json.loads(text)
+        ops = [Op(k, int(o), list(a), dict(p)) for k, o, a, p in d["ops"]]
+        prog = Program(ops, int(d["n_registers"]), int(d["surface"]), list(d["attributes"]),
+                       list(d["textures"]))
+        prog.check()
+        return prog
+
+    def check(self) -> "Program":
+        """Raises ValueError when an op is unknown or reads a register not yet written."""
+        written = set()
+        for op in self.ops:
+            if op.kind not in OPS:
+                raise ValueError(f"shader program: unknown operation '{op.kind}'")
+            for a in op.args:
+                if isinstance(a, int) and a not in written:
+                    raise ValueError(f"shader program: '{op.kind}' reads register {a} before it is written")
+            written.update(range(op.out, op.out + OPS[op.kind].n_out))
+        if self.surface not in written:
+            raise ValueError("shader program: the surface register is never written")
+        return self
+
+
+# ---------------------------------------------------------------------------
+# evaluation context
+# ---------------------------------------------------------------------------
+class Context:
+    """The hit points one program is evaluated at (P points).
+
+    ``attribute_fn(name) -> (P,C) float32 or None`` interpolates a
+    per-corner attribute; ``gradient_fn(name) -> (P,C,3)`` its world-space
+    gradient along the triangle (for bump's shifted evaluations).
+    """
+
+    def __init__(self, n, position, normal, geo_normal, incoming, footprint, attribute_fn,
+                 gradient_fn=None, textures=()):
+        self.n = int(n)
+        self.position = position
+        self.normal = normal
+        self.geo_normal = geo_normal
+        self.incoming = incoming
+        self.footprint = footprint
+        self._attribute_fn = attribute_fn
+        self._gradient_fn = gradient_fn
+        self.textures = textures
+        self._cache: dict = {}
+        self.offset = None  # (P,3) world shift of a bump evaluation
+
+    def attribute(self, name: str) -> np.ndarray:
+        if name not in self._cache:
+            value = self._attribute_fn(name)
+            if value is None:
+                value = np.zeros((self.n, 4 if name.startswith(("color:", "tangent:")) else 3), np.float32)
+            if self.offset is not None and self._gradient_fn is not None and not name.startswith("tangent:"):
+                grad = self._gradient_fn(name)
+                if grad is not None:
+                    value = value + np.einsum("pcj,pj->pc", grad, self.offset)
+            self._cache[name] = np.asarray(value, np.float32)
+        return self._cache[name]
+
+    def shifted(self, offset: np.ndarray) -> "Context":
+        """The same points moved by ``offset (P,3)`` along their surface."""
+        ctx = Context(self.n, self.position + offset, self.normal, self.geo_normal, self.incoming,
+                      self.footprint, self._attribute_fn, self._gradient_fn, self.textures)
+        ctx.offset = offset if self.offset is None else self.offset + offset
+        return ctx
+
+
+# ---------------------------------------------------------------------------
+# closures
+# ---------------------------------------------------------------------------
+@dataclasses.dataclass
+class Bundle:
+    """A per-point weighted sum of closures (arrays (P,3) unless said):
+    rough_w/rough_sum (P,) the glossy roughness weighted by the lobe's
+    luminance, ior_w/ior_sum (P,) the dielectric IOR likewise, normal_sum
+    the closures' normals weighted by their luminance weight."""
+
+    diffuse: np.ndarray
+    specular: np.ndarray
+    emission: np.ndarray
+    transparent: np.ndarray
+    transmission: np.ndarray
+    transmission_reflection: np.ndarray
+    rough_w: np.ndarray
+    rough_sum: np.ndarray
+    ior_w: np.ndarray
+    ior_sum: np.ndarray
+    normal_sum: np.ndarray
+
+    @staticmethod
+    def zeros(n: int) -> "Bundle":
+        z3 = lambda: np.zeros((n, 3), np.float32)  # noqa: E731
+        z1 = lambda: np.zeros(n, np.float32)  # noqa: E731
+        return Bundle(z3(), z3(), z3(), z3(), z3(), z3(), z1(), z1(), z1(), z1(), z3())
+
+    def scaled(self, w: np.ndarray) -> "Bundle":
+        w = np.asarray(w, np.float32)
+        w1 = np.broadcast_to(w, (self.diffuse.shape[0],)) if w.ndim == 0 else w
+        w3 = w1[:, None]
+        return Bundle(*(getattr(self, f.name) * (w3 if getattr(self, f.name).ndim == 2 else w1)
+                        for f in dataclasses.fields(self)))
+
+    def __add__(self, other: "Bundle") -> "Bundle":
+        return Bundle(*(getattr(self, f.name) + getattr(other, f.name) for f in dataclasses.fields(self)))
+
+    def add_glossy(self, colour, roughness, normal) -> None:
+        colour = np.asarray(colour, np.float32)
+        self.specular = self.specular + colour
+        w = np.maximum(colour @ LUMINANCE, 0)
+        self.rough_w = self.rough_w + w
+        self.rough_sum = self.rough_sum + w * roughness
+        self.normal_sum = self.normal_sum + w[:, None] * normal
+
+    def add_diffuse(self, colour, normal) -> None:
+        colour = np.asarray(colour, np.float32)
+        self.diffuse = self.diffuse + colour
+        self.normal_sum = self.normal_sum + np.maximum(colour @ LUMINANCE, 0)[:, None] * normal
+
+    def add_dielectric(self, refraction, reflection, ior, normal) -> None:
+        self.transmission = self.transmission + refraction
+        self.transmission_reflection = self.transmission_reflection + reflection
+        w = np.maximum((refraction + reflection) @ LUMINANCE, 0)
+        self.ior_w = self.ior_w + w
+        self.ior_sum = self.ior_sum + w * ior
+        self.normal_sum = self.normal_sum + w[:, None] * normal
+
+
+def roughness_to_exponent(roughness: np.ndarray) -> np.ndarray:
+    """Phong exponent of docs/ARCHITECTURE.md: alpha = r^2, n = 2/alpha^2 - 2."""
+    alpha = np.asarray(roughness, np.float64) ** 2
+    with np.errstate(divide="ignore"):
+        n = np.where(alpha <= 1e-4, MAX_EXPONENT, 2.0 / np.maximum(alpha, 1e-30) ** 2 - 2.0)
+    return np.clip(n, 0.0, MAX_EXPONENT).astype(np.float32)
+
+
+@dataclasses.dataclass
+class Terms:
+    """A bundle resolved to the surface terms (surface.SurfaceSample's)."""
+
+    diffuse: np.ndarray
+    specular: np.ndarray
+    exponent: np.ndarray
+    normal: np.ndarray
+    alpha: np.ndarray
+    emission: np.ndarray
+    transmission: np.ndarray
+    transmission_reflection: np.ndarray
+    ior: np.ndarray
+
+
+def resolve(bundle: Bundle, shading_normal: np.ndarray) -> Terms:
+    """alpha = 1 - mean(transparent); every other term divided by alpha
+    (the covered part); one Phong lobe of the weighted roughness; the IOR
+    weighted likewise; the normal the weighted mean of the closures'."""
+    alpha = np.clip(1.0 - np.clip(bundle.transparent, 0, None).mean(axis=1), 0.0, 1.0).astype(np.float32)
+    cover = np.where(alpha > 1e-6, 1.0 / np.maximum(alpha, 1e-6), 0.0).astype(np.float32)[:, None]
+    rough = np.where(bundle.rough_w > 0, bundle.rough_sum / np.maximum(bundle.rough_w, 1e-30), 0.5)
+    exponent = np.where(bundle.rough_w > 0, roughness_to_exponent(rough), 0.0).astype(np.float32)
+    ior = np.where(bundle.ior_w > 0, bundle.ior_sum / np.maximum(bundle.ior_w, 1e-30), 1.5)
+    length = np.linalg.norm(bundle.normal_sum, axis=1, keepdims=True)
+    normal = np.where(length > 1e-12, bundle.normal_sum / np.maximum(length, 1e-30), shading_normal)
+    return Terms(
+        diffuse=np.clip(bundle.diffuse * cover, 0, 1).astype(np.float32),
+        specular=np.clip(bundle.specular * cover, 0, 1).astype(np.float32),
+        exponent=exponent,
+        normal=np.ascontiguousarray(normal, np.float32),
+        alpha=alpha,
+        emission=np.clip(bundle.emission * cover, 0, None).astype(np.float32),
+        transmission=np.clip(bundle.transmission * cover, 0, 1).astype(np.float32),
+        transmission_reflection=np.clip(bundle.transmission_reflection * cover, 0, 1).astype(np.float32),
+        ior=np.maximum(ior, 1.0).astype(np.float32),
+    )
+
+
+# ---------------------------------------------------------------------------
+# operations
+# ---------------------------------------------------------------------------
+@dataclasses.dataclass
+class OpDef:
+    fn: object
+    n_out: int = 1
+
+
+OPS: dict[str, OpDef] = {}
+
+
+def _op(name, n_out=1):
+    def deco(fn):
+        OPS[name] = OpDef(fn, n_out)
+        return fn
+    return deco
+
+
+def _f(x, n):
+    """(P,) float32 of a float argument."""
+    x = np.asarray(x, np.float32)
+    if x.ndim == 2:
+        x = x[:, 0] if x.shape[1] == 1 else x[:, :3] @ LUMINANCE
+    elif x.ndim == 1 and x.shape[0] != n:
+        x = x[0] if x.shape[0] == 1 else x[:3] @ LUMINANCE
+    return np.broadcast_to(x, (n,)).astype(np.float32)
+
+
+def _v(x, n):
+    """(P,3) float32 of a vector / colour argument (a float is repeated)."""
+    x = np.asarray(x, np.float32)
+    if x.ndim == 0:
+        x = np.full(3, x, np.float32)
+    elif x.ndim == 1 and x.shape[0] == n and n != 3:
+        x = x[:, None]
+    elif x.ndim == 1 and x.shape[0] not in (3,):
+        x = np.full(3, x[0], np.float32) if x.shape[0] == 1 else x[:3]
+    elif x.ndim == 2 and x.shape[1] != 3:
+        x = x[:, :1] if x.shape[1] == 1 else x[:, :3]
+    return np.ascontiguousarray(np.broadcast_to(x, (n, 3)), np.float32)
+
+
+def _normal_arg(ctx, x):
+    if x is None:
+        return ctx.normal
+    n = _v(x, ctx.n)
+    length = np.linalg.norm(n, axis=1, keepdims=True)
+    return np.where(length > 1e-12, n / np.maximum(length, 1e-30), ctx.normal)
+
+
+# -- inputs ------------------------------------------------------------------
+@_op("attribute", 1)
+def _attribute(ctx, args, p):
+    """params: name, channels (2: a UV map as a vector with z = 0, 3, 4)."""
+    a = ctx.attribute(p["name"])
+    if p.get("output") == "alpha":
+        return (a[:, 3] if a.shape[1] > 3 else np.ones(ctx.n, np.float32)),
+    out = np.zeros((ctx.n, 3), np.float32)
+    c = min(a.shape[1], 3)
+    out[:, :c] = a[:, :c]
+    return out,
+
+
+@_op("geometry", 1)
+def _geometry(ctx, args, p):
+    """params: which = position | normal | geo_normal | incoming."""
+    return {"position": ctx.position, "normal": ctx.normal, "geo_normal": ctx.geo_normal,
+            "incoming": ctx.incoming}[p["which"]],
+
+
+@_op("const", 1)
+def _const(ctx, args, p):
+    v = np.asarray(args[0], np.float32)
+    return (_f(v, ctx.n) if v.size == 1 else _v(v, ctx.n)),
+
+
+# -- converters --------------------------------------------------------------
+@_op("to_float", 1)
+def _to_float(ctx, args, p):
+    """colour -> float: luminance (Cycles' rgb_to_gray); vector -> the mean
+    of its components (params mode = 'color' | 'vector')."""
+    x = _v(args[0], ctx.n)
+    return (x @ LUMINANCE if p.get("mode", "color") == "color" else x.mean(axis=1)),
+
+
+@_op("math", 1)
+def _math(ctx, args, p):
+    n = ctx.n
+    a = _f(args[0], n).astype(np.float64)
+    b = _f(args[1], n).astype(np.float64) if len(args) > 1 and args[1] is not None else np.zeros(n)
+    c = _f(args[2], n).astype(np.float64) if len(args) > 2 and args[2] is not None else np.zeros(n)
+    r = _math_fn(p["operation"], a, b, c)
+    if p.get("clamp"):
+        r = np.clip(r, 0.0, 1.0)
+    return np.nan_to_num(r, nan=0.0, posinf=0.0, neginf=0.0).astype(np.float32),
+
+
+def _safe_div(a, b):
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(b != 0, a / np.where(b != 0, b, 1), 0.0)
+
+
+def _math_fn(op, a, b, c):
+    with np.errstate(all="ignore"):
+        if op == "ADD": return a + b
+        if op == "SUBTRACT": return a - b
+        if op == "MULTIPLY": return a * b
+        if op == "DIVIDE": return _safe_div(a, b)
+        if op == "MULTIPLY_ADD": return a * b + c
+        if op == "POWER":  # Cycles safe_powf: negative base only with an integer exponent
+            ok = (a >= 0) | (b == np.round(b))
+            return np.where(ok, np.power(np.where(ok, a, 1.0), b), 0.0)
+        if op == "LOGARITHM":
+            return np.where((a > 0) & (b > 0) & (b != 1), np.log(np.maximum(a, 1e-300)) / np.log(np.where((b > 0) & (b != 1), b, 2.0)), 0.0)
+        if op == "SQRT": return np.where(a > 0, np.sqrt(np.maximum(a, 0)), 0.0)
+        if op == "INVERSE_SQRT": return np.where(a > 0, 1.0 / np.sqrt(np.where(a > 0, a, 1)), 0.0)
+        if op == "ABSOLUTE": return np.abs(a)
+        if op == "EXPONENT": return np.exp(a)
+        if op == "MINIMUM": return np.minimum(a, b)
+        if op == "MAXIMUM": return np.maximum(a, b)
+        if op == "LESS_THAN": return (a < b).astype(float)
+        if op == "GREATER_THAN": return (a > b).astype(float)
+        if op == "SIGN": return np.sign(a)
+        if op == "COMPARE": return (np.abs(a - b) <= np.maximum(c, 1e-5)).astype(float)
+        if op == "ROUND": return np.floor(a + 0.5)
+        if op == "FLOOR": return np.floor(a)
+        if op == "CEIL": return np.ceil(a)
+        if op == "TRUNC": return np.trunc(a)
+        if op == "FRACT": return a - np.floor(a)
+        if op == "MODULO": return np.where(b != 0, np.fmod(a, np.where(b != 0, b, 1)), 0.0)
+        if op == "FLOORED_MODULO": return np.where(b != 0, a - np.floor(_safe_div(a, b)) * b, 0.0)
+        if op == "WRAP":
+            rng = a * 0 + (b - c)
+            return np.where(rng != 0, a - rng * np.floor(_safe_div(a - c, rng)), c)
+        if op == "SNAP": return np.floor(_safe_div(a, b)) * b
+        if op == "PINGPONG":
+            return np.where(b != 0, np.abs(_fract_d((a - b) / np.where(b != 0, 2 * b, 1)) * 2 * b - b), 0.0)
+        if op == "SINE": return np.sin(a)
+        if op == "COSINE": return np.cos(a)
+        if op == "TANGENT": return np.tan(a)
+        if op == "ARCSINE": return np.where(np.abs(a) <= 1, np.arcsin(np.clip(a, -1, 1)), 0.0)
+        if op == "ARCCOSINE": return np.where(np.abs(a) <= 1, np.arccos(np.clip(a, -1, 1)), 0.0)
+        if op == "ARCTANGENT": return np.arctan(a)
+        if op == "ARCTAN2": return np.arctan2(a, b)
+        if op == "SINH": return np.sinh(a)
+        if op == "COSH": return np.cosh(a)
+        if op == "TANH": return np.tanh(a)
+        if op == "RADIANS": return a * (math.pi / 180)
+        if op == "DEGREES": return a * (180 / math.pi)
+        if op == "SMOOTH_MIN":
+            h = np.where(c != 0, np.maximum(c - np.abs(a - b), 0) / np.where(c != 0, c, 1), 0.0)
+            return np.minimum(a, b) - h ** 3 * c / 6
+        if op == "SMOOTH_MAX":
+            h = np.where(c != 0, np.maximum(c - np.abs(a - b), 0) / np.where(c != 0, c, 1), 0.0)
+            return np.maximum(a, b) + h ** 3 * c / 6
+    raise ValueError(f"math: operation {op} is not supported")
+
+
+MATH_OPERATIONS = frozenset(
+    "ADD SUBTRACT MULTIPLY DIVIDE MULTIPLY_ADD POWER LOGARITHM SQRT INVERSE_SQRT ABSOLUTE EXPONENT "
+    "MINIMUM MAXIMUM LESS_THAN GREATER_THAN SIGN COMPARE ROUND FLOOR CEIL TRUNC FRACT MODULO "
+    "FLOORED_MODULO WRAP SNAP PINGPONG SINE COSINE TANGENT ARCSINE ARCCOSINE ARCTANGENT ARCTAN2 "
+    "SINH COSH TANH RADIANS DEGREES SMOOTH_MIN SMOOTH_MAX".split())
+
+
+def _fract_d(x):
+    return x - np.floor(x)
+
+
+@_op("vector_math", 2)
+def _vector_math(ctx, args, p):
+    """outputs: Vector (P,3), Value (P,)."""
+    n = ctx.n
+    a = _v(args[0], n).astype(np.float64)
+    b = _v(args[1], n).astype(np.float64) if len(args) > 1 and args[1] is not None else np.zeros((n, 3))
+    c = _v(args[2], n).astype(np.float64) if len(args) > 2 and args[2] is not None else np.zeros((n, 3))
+    s = _f(args[3], n).astype(np.float64)[:, None] if len(args) > 3 and args[3] is not None else np.ones((n, 1))
+    op = p["operation"]
+    val = np.zeros(n)
+    vec = np.zeros((n, 3))
+    dot = lambda x, y: np.einsum("ij,ij->i", x, y)  # noqa: E731
+    with np.errstate(all="ignore"):
+        if op == "ADD": vec = a + b
+        elif op == "SUBTRACT": vec = a - b
+        elif op == "MULTIPLY": vec = a * b
+        elif op == "DIVIDE": vec = _safe_div(a, b)
+        elif op == "MULTIPLY_ADD": vec = a * b + c
+        elif op == "CROSS_PRODUCT": vec = np.cross(a, b)
+        elif op == "PROJECT":
+            bb = dot(b, b)[:, None]
+            vec = np.where(bb != 0, b * dot(a, b)[:, None] / np.where(bb != 0, bb, 1), 0.0)
+        elif op == "REFLECT":
+            nb = b / np.maximum(np.linalg.norm(b, axis=1, keepdims=True), 1e-30)
+            vec = a - 2 * dot(nb, a)[:, None] * nb
+        elif op == "DOT_PRODUCT": val = dot(a, b)
+        elif op == "DISTANCE": val = np.linalg.norm(a - b, axis=1)
+        elif op == "LENGTH": val = np.linalg.norm(a, axis=1)
+        elif op == "SCALE": vec = a * s
+        elif op == "NORMALIZE":
+            length = np.linalg.norm(a, axis=1, keepdims=True)
+            vec = np.where(length > 0, a / np.maximum(length, 1e-300), 0.0)
+        elif op == "ABSOLUTE": vec = np.abs(a)
+        elif op == "MINIMUM": vec = np.minimum(a, b)
+        elif op == "MAXIMUM": vec = np.maximum(a, b)
+        elif op == "FLOOR": vec = np.floor(a)
+        elif op == "CEIL": vec = np.ceil(a)
+        elif op == "FRACTION": vec = a - np.floor(a)
+        elif op == "MODULO": vec = np.where(b != 0, np.fmod(a, np.where(b != 0, b, 1)), 0.0)
+        elif op == "SNAP": vec = np.floor(_safe_div(a, b)) * b
+        elif op == "SINE": vec = np.sin(a)
+        elif op == "COSINE": vec = np.cos(a)
+        elif op == "TANGENT": vec = np.tan(a)
+        else:
+            raise ValueError(f"vector math: operation {op} is not supported")
+    return (np.nan_to_num(vec).astype(np.float32), np.nan_to_num(val).astype(np.float32))
+
+
+VECTOR_MATH_OPERATIONS = frozenset(
+    "ADD SUBTRACT MULTIPLY DIVIDE MULTIPLY_ADD CROSS_PRODUCT PROJECT REFLECT DOT_PRODUCT DISTANCE "
+    "LENGTH SCALE NORMALIZE ABSOLUTE MINIMUM MAXIMUM FLOOR CEIL FRACTION MODULO SNAP SINE COSINE "
+    "TANGENT".split())
+
+
+@_op("mix", 1)
+def _mix(ctx, args, p):
+    """params: data_type FLOAT | VECTOR | RGBA, blend (RGBA), clamp_factor,
+    clamp_result, uniform (VECTOR: one factor). args: factor, a, b."""
+    n = ctx.n
+    dt = p["data_type"]
+    if dt == "VECTOR" and not p.get("uniform", True):
+        f = _v(args[0], n)
+    else:
+        f = _f(args[0], n)[:, None]
+    if p.get("clamp_factor", True):
+        f = np.clip(f, 0.0, 1.0)
+    if dt == "FLOAT":
+        a, b = _f(args[1], n)[:, None], _f(args[2], n)[:, None]
+        return (a + (b - a) * f)[:, 0].astype(np.float32),
+    a, b = _v(args[1], n), _v(args[2], n)
+    if dt == "VECTOR":
+        return (a + (b - a) * f).astype(np.float32),
+    r = blend(p.get("blend", "MIX"), f, a, b)
+    if p.get("clamp_result"):
+        r = np.clip(r, 0.0, 1.0)
+    return r.astype(np.float32),
+
+
+def blend(mode, f, a, b):
+    """Cycles' svm_mix (color_util.h) for the common blend modes."""
+    with np.errstate(all="ignore"):
+        if mode == "MIX": return a + (b - a) * f
+        if mode == "ADD": return a + f * b
+        if mode == "MULTIPLY": return a * (1 - f + f * b)
+        if mode == "SUBTRACT": return a - f * b
+        if mode == "SCREEN": return 1 - (1 - f + f * (1 - b)) * (1 - a)
+        if mode == "DIVIDE": return np.where(b != 0, (1 - f) * a + f * a / np.where(b != 0, b, 1), a)
+        if mode == "DIFFERENCE": return a + (np.abs(a - b) - a) * f
+        if mode == "EXCLUSION": return np.maximum(a + (a + b - 2 * a * b - a) * f, 0)
+        if mode == "DARKEN": return a + (np.minimum(a, b) - a) * f
+        if mode == "LIGHTEN": return a + (np.maximum(a, b) - a) * f
+        if mode == "OVERLAY":
+            return np.where(a < 0.5, a * (1 - f + 2 * f * b), 1 - (1 - f + 2 * f * (1 - b)) * (1 - a))
+        if mode == "LINEAR_LIGHT": return a + f * (2 * b - 1)
+    raise ValueError(f"mix: blend mode {mode} is not supported")
+
+
+BLEND_MODES = frozenset("MIX ADD MULTIPLY SUBTRACT SCREEN DIVIDE DIFFERENCE EXCLUSION DARKEN LIGHTEN "
+                        "OVERLAY LINEAR_LIGHT".split())
+
+
+@_op("invert", 1)
+def _invert(ctx, args, p):
+    f = _f(args[0], ctx.n)[:, None]
+    c = _v(args[1], ctx.n)
+    return c + (1 - c - c) * f,
+
+
+@_op("gamma", 1)
+def _gamma(ctx, args, p):
+    c = _v(args[0], ctx.n)
+    g = _f(args[1], ctx.n)[:, None]
+    with np.errstate(all="ignore"):
+        return np.where(c > 0, np.power(np.maximum(c, 1e-30), g), c).astype(np.float32),
+
+
+@_op("bright_contrast", 1)
+def _bright_contrast(ctx, args, p):
+    c = _v(args[0], ctx.n)
+    bright = _f(args[1], ctx.n)[:, None]
+    contrast = _f(args[2], ctx.n)[:, None]
+    a = 1 + contrast
+    b = bright - contrast * 0.5
+    return np.maximum(a * c + b, 0).astype(np.float32),
+
+
+def _rgb_to_hsv(c):
+    r, g, b = c[:, 0], c[:, 1], c[:, 2]
+    cmax = c.max(axis=1)
+    cmin = c.min(axis=1)
+    delta = cmax - cmin
+    v = cmax
+    s = np.where(cmax != 0, delta / np.where(cmax != 0, cmax, 1), 0)
+    safe = np.where(delta != 0, delta, 1)
+    cr, cg, cb = (cmax - r) / safe, (cmax - g) / safe, (cmax - b) / safe
+    h = np.where(r == cmax, cb - cg, np.where(g == cmax, 2 + cr - cb, 4 + cg - cr)) / 6.0
+    h = np.where(h < 0, h + 1, h)
+    h = np.where(s != 0, h, 0)
+    return h, s, v
+
+
+def _hsv_to_rgb(h, s, v):
+    h = np.where(h == 1, 0, h) * 6
+    i = np.floor(h)
+    f = h - i
+    p_ = v * (1 - s)
+    q = v * (1 - s * f)
+    t = v * (1 - s * (1 - f))
+    i = i.astype(int) % 6
+    r = np.choose(i, [v, q, p_, p_, t, v])
+    g = np.choose(i, [t, v, v, q, p_, p_])
+    b = np.choose(i, [p_, p_, t, v, v, q])
+    out = np.stack([r, g, b], axis=1)
+    grey = (s == 0)[:, None]
+    return np.where(grey, v[:, None], out)
+
+
+@_op("hue_sat", 1)
+def _hue_sat(ctx, args, p):
+    n = ctx.n
+    hue, sat, val, fac = (_f(a, n).astype(np.float64) for a in args[:4])
+    c = _v(args[4], n).astype(np.float64)
+    h, s, v = _rgb_to_hsv(c)
+    h = _fract_d(h + hue + 0.5)
+    s = np.clip(s * sat, 0, None)
+    v = v * val
+    out = _hsv_to_rgb(h, s, v)
+    out = c + (out - c) * fac[:, None]
+    return np.maximum(out, 0).astype(np.float32),
+
+
+@_op("separate", 3)
+def _separate(ctx, args, p):
+    c = _v(args[0], ctx.n)
+    return c[:, 0].copy(), c[:, 1].copy(), c[:, 2].copy()
+
+
+@_op("combine", 1)
+def _combine(ctx, args, p):
+    return np.stack([_f(a, ctx.n) for a in args[:3]], axis=1),
+
+
+@_op("table", 1)
+def _table(ctx, args, p):
+    """A 256-entry lookup table, as Cycles bakes Color Ramp and RGB Curves
+    (ramp.h: f clamped to [0, 1], linear between entries unless
+    interpolate is False). params: table (K,4 or K,3) values; mode 'ramp'
+    (args: fac; outputs colour, alpha in registers out, out+1 via
+    'ramp_alpha') or 'curves' (args: fac, colour; per channel)."""
+    table = np.asarray(p["table"], np.float32)
+    k = table.shape[0]
+    interp = p.get("interpolate", True)
+
+    def look(x, ch):
+        x = np.clip(np.nan_to_num(x), 0.0, 1.0) * (k - 1)
+        i = np.clip(x.astype(np.int64), 0, k - 1)
+        t = (x - i).astype(np.float32)
+        v0 = table[i, ch]
+        if not interp:
+            return v0
+        v1 = table[np.minimum(i + 1, k - 1), ch]
+        return v0 + (v1 - v0) * t
+
+    if p["mode"] == "ramp":
+        f = _f(args[0], ctx.n)
+        out = np.stack([look(f, c) for c in range(table.shape[1])], axis=1)
+        return out.astype(np.float32),
+    fac = _f(args[0], ctx.n)[:, None]
+    c = _v(args[1], ctx.n)
+    lo, hi = p.get("range", (0.0, 1.0))
+    x = (c - lo) / max(hi - lo, 1e-9)
+    curved = np.stack([look(x[:, ch], ch) for ch in range(3)], axis=1)
+    return (c + (curved - c) * fac).astype(np.float32),
+
+
+@_op("channel", 1)
+def _channel(ctx, args, p):
+    """One column of a vector/colour register (params index), e.g. a Color
+    Ramp's alpha."""
+    x = np.asarray(args[0], np.float32)
+    return np.ascontiguousarray(x[:, p["index"]]),
+
+
+def _euler_matrix(rot):
+    """(P,3,3) R = Rz Ry Rx of Euler XYZ angles (P,3)."""
+    cx, cy, cz = np.cos(rot[:, 0]), np.cos(rot[:, 1]), np.cos(rot[:, 2])
+    sx, sy, sz = np.sin(rot[:, 0]), np.sin(rot[:, 1]), np.sin(rot[:, 2])
+    m = np.empty((rot.shape[0], 3, 3))
+    m[:, 0, 0] = cy * cz
+    m[:, 0, 1] = sy * sx * cz - cx * sz
+    m[:, 0, 2] = sy * cx * cz + sx * sz
+    m[:, 1, 0] = cy * sz
+    m[:, 1, 1] = sy * sx * sz + cx * cz
+    m[:, 1, 2] = sy * cx * sz - sx * cz
+    m[:, 2, 0] = -sy
+    m[:, 2, 1] = cy * sx
+    m[:, 2, 2] = cy * cx
+    return m
+
+
+@_op("mapping", 1)
+def _mapping(ctx, args, p):
+    """params type POINT | TEXTURE | VECTOR | NORMAL; args vector, location,
+    rotation (Euler XYZ), scale (Cycles mapping.h)."""
+    n = ctx.n
+    v = _v(args[0], n).astype(np.float64)
+    loc = _v(args[1], n).astype(np.float64) if args[1] is not None else np.zeros((n, 3))
+    rot = _euler_matrix(_v(args[2], n).astype(np.float64) if args[2] is not None else np.zeros((n, 3)))
+    scale = _v(args[3], n).astype(np.float64) if args[3] is not None else np.ones((n, 3))
+    kind = p["type"]
+    if kind == "POINT":
+        out = np.einsum("pij,pj->pi", rot, v * scale) + loc
+    elif kind == "TEXTURE":
+        out = _safe_div(np.einsum("pji,pj->pi", rot, v - loc), scale)
+    elif kind == "VECTOR":
+        out = np.einsum("pij,pj->pi", rot, v * scale)
+    else:
+        out = np.einsum("pij,pj->pi", rot, _safe_div(v, scale))
+        out /= np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-30)
+    return out.astype(np.float32),
+
+
+# -- textures ------------------------------------------------------------------
+@_op("tex_image", 2)
+def _tex_image(ctx, args, p):
+    """params texture (index into the scene's textures), interpolation,
+    extension, footprint_attr (the UV attribute the lookup's coordinates
+    come from, for the mip level: the ray's width at the hit times the
+    attribute's UV units per metre there). args vector (UV). Outputs
+    Color (P,3), Alpha (P,)."""
+    tex = ctx.textures[p["texture"]]
+    uv = _v(args[0], ctx.n)[:, :2]
+    footprint = None
+    name = p.get("footprint_attr")
+    if ctx.footprint is not None and name and ctx._gradient_fn is not None:
+        g = ctx._gradient_fn(name)                                 # (P,C,3) d attr / d world
+        if g is not None:
+            scale = np.sqrt(np.linalg.norm(g[:, 0], axis=1) * np.linalg.norm(g[:, 1], axis=1))
+            footprint = ctx.footprint * scale * float(p.get("footprint_scale", 1.0))
+    rgba = _textures.lookup(tex, uv, footprint, p.get("interpolation", "Linear"), p.get("extension", "REPEAT"))
+    return np.ascontiguousarray(rgba[:, :3]), np.ascontiguousarray(rgba[:, 3])
+
+
+@_op("tex_checker", 2)
+def _tex_checker(ctx, args, p):
+    """args vector, color1, color2, scale (Cycles checker.h). Outputs Color, Fac."""
+    n = ctx.n
+    co = _v(args[0], n).astype(np.float64) * _f(args[3], n).astype(np.float64)[:, None]
+    q = (co + 0.000001) * 0.999999
+    xi = np.abs(np.floor(q[:, 0])).astype(np.int64)
+    yi = np.abs(np.floor(q[:, 1])).astype(np.int64)
+    zi = np.abs(np.floor(q[:, 2])).astype(np.int64)
+    f = ((xi % 2 == yi % 2) == (zi % 2 == 1)).astype(np.float32)
+    colour = np.where(f[:, None] == 1, _v(args[1], n), _v(args[2], n))
+    return colour.astype(np.float32), f
+
+
+@_op("tex_gradient", 2)
+def _tex_gradient(ctx, args, p):
+    """args vector; params type (Cycles gradient.h). Outputs Color, Fac."""
+    co = _v(args[0], ctx.n).astype(np.float64)
+    x, y = co[:, 0], co[:, 1]
+    kind = p["type"]
+    if kind == "LINEAR":
+        f = x
+    elif kind == "QUADRATIC":
+        r = np.maximum(x, 0)
+        f = r * r
+    elif kind == "EASING":
+        r = np.clip(x, 0, 1)
+        t = r * r
+        f = 3 * t - 2 * t * r
+    elif kind == "DIAGONAL":
+        f = (x + y) * 0.5
+    elif kind == "RADIAL":
+        f = np.arctan2(y, x) / (2 * math.pi) + 0.5
+    else:
+        r = np.maximum(0.999999 - np.linalg.norm(co, axis=1), 0)
+        f = r * r if kind == "QUADRATIC_SPHERE" else r
+    f = np.clip(f, 0, 1).astype(np.float32)
+    return np.repeat(f[:, None], 3, axis=1), f
+
+
+# -- normals -------------------------------------------------------------------
+@_op("normal_map", 1)
+def _normal_map(ctx, args, p):
+    """Tangent space (Cycles normal_map.h): c = 2 (colour - 0.5);
+    N' = normalize(c.x T + c.y B + c.z N), B = sign (N x T); strength s:
+    normalize(N + (N' - N) s). params tangent (attribute name). args
+    strength, colour."""
+    n = ctx.n
+    strength = _f(args[0], n)
+    colour = _v(args[1], n)
+    c = 2.0 * (colour - 0.5)
+    t4 = ctx.attribute(p["tangent"])
+    normal = ctx.normal
+    tangent = t4[:, :3]
+    sign = np.where(t4[:, 3] < 0, -1.0, 1.0).astype(np.float32)[:, None]
+    # Gram-Schmidt against the interpolated normal
+    tangent = tangent - normal * np.einsum("ij,ij->i", tangent, normal)[:, None]
+    tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-30)
+    bitangent = sign * np.cross(normal, tangent)
+    out = c[:, :1] * tangent + c[:, 1:2] * bitangent + c[:, 2:3] * normal
+    out /= np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-30)
+    s = np.maximum(strength, 0)[:, None]
+    out = normal + (out - normal) * s
+    out /= np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-30)
+    has_t = (np.linalg.norm(t4[:, :3], axis=1) > 0)[:, None]
+    return np.where(has_t, out, normal).astype(np.float32),
+
+
+@_op("bump", 1)
+def _bump(ctx, args, p):
+    """args strength, distance, normal, and the heights at the point and at
+    the two shifted points (the program evaluates the height sub-graph
+    three times, see ``evaluate``): h, h_x, h_y, with the shifts dPdx, dPdy
+    stored in the context (Cycles bump.h: surfgrad = (h_x - h) Rx + (h_y -
+    h) Ry, Rx = dPdy x N, Ry = N x dPdx, det = dPdx . Rx,
+    N' = normalize(|det| N - dist sign(det) surfgrad), then mixed with N by
+    strength)."""
+    n = ctx.n
+    strength = np.clip(_f(args[0], n), 0, None)[:, None]
+    dist = _f(args[1], n)[:, None] * (-1.0 if p.get("invert") else 1.0)
+    normal = _normal_arg(ctx, args[2])
+    h, hx, hy = (_f(a, n)[:, None] for a in args[3:6])
+    dpdx, dpdy = ctx.bump_dp
+    rx = np.cross(dpdy, normal)
+    ry = np.cross(normal, dpdx)
+    det = np.einsum("ij,ij->i", dpdx, rx)[:, None]
+    surfgrad = (hx - h) * rx + (hy - h) * ry
+    out = np.abs(det) * normal - dist * np.sign(det) * surfgrad
+    out /= np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-30)
+    out = normal + (out - normal) * strength
+    out /= np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-30)
+    return out.astype(np.float32),
+
+
+# -- closures ------------------------------------------------------------------
+@_op("principled", 1)
+def _principled(ctx, args, p):
+    """args: base, metallic, roughness, ior, alpha, normal, specular level,
+    specular tint, transmission, emission colour, emission strength.
+    Layering of closure.h (addon/export/materials.py): the dielectric
+    specular layer reflects E(mu_o), its directional albedo at the view
+    (``dielectric_albedo``), and the diffuse base under it gets 1 - E(mu_o)
+    (Cycles' closure_layering_weight); the Phong lobe carries rho_s = E."""
+    n = ctx.n
+    base = np.clip(_v(args[0], n), 0, None)
+    metallic = np.clip(_f(args[1], n), 0, 1)
+    rough = np.clip(_f(args[2], n), 0, 1)
+    ior = np.maximum(_f(args[3], n), 1.0)
+    alpha = np.clip(_f(args[4], n), 0, 1)
+    normal = _normal_arg(ctx, args[5])
+    level = np.maximum(_f(args[6], n), 0)
+    tint = np.clip(_v(args[7], n), 0, None)
+    trans = np.clip(_f(args[8], n), 0, 1)
+    emission = _v(args[9], n) * np.maximum(_f(args[10], n), 0)[:, None]
+    b = Bundle.zeros(n)
+    b.transparent = np.repeat((1 - alpha)[:, None], 3, axis=1)
+    b.emission = alpha[:, None] * emission
+    clamped = np.minimum(base, 1)
+    b.add_glossy((alpha * metallic)[:, None] * clamped, rough, normal)
+    w = alpha * (1 - metallic)
+    b.add_dielectric((w * trans)[:, None] * np.sqrt(clamped), np.repeat((w * trans)[:, None], 3, axis=1),
+                     ior, normal)
+    w = w * (1 - trans)
+    # F0 = ((ior - 1) / (ior + 1))^2 * 2 level (Specular IOR Level 0.5 = unchanged)
+    f0 = np.clip(((ior - 1) / (ior + 1)) ** 2 * 2 * level, 0, 1)
+    mu = np.abs(np.einsum("ij,ij->i", normal, ctx.incoming))
+    e = dielectric_albedo(mu, rough * rough, f0)                  # (P,) E(mu_o)
+    b.add_diffuse((w * (1 - e))[:, None] * base, normal)
+    # the Phong lobe reflects E(mu_o) in all: rho_s = E / A_phong(mu_o, n)
+    a = phong_albedo(mu, roughness_to_exponent(rough))
+    b.add_glossy((w * e / np.maximum(a, 1e-3))[:, None] * np.minimum(tint, 1), rough, normal)
+    return b,
+
+
+_PHONG_CACHE: dict = {}
+
+
+def _phong_curve(n: float) -> np.ndarray:
+    """A(mu) at _ALBEDO_MU: the directional albedo of the core's normalised
+    Phong lobe, int (n+2)/(2 pi) max(0, r.wi)^n max(0, N.wi) dw_i, by
+    quadrature (r the mirror direction of a view at cosine mu)."""
+    curve = _PHONG_CACHE.get(n)
+    if curve is not None:
+        return curve
+    mu = np.maximum(_ALBEDO_MU, 1e-3)[:, None, None]
+    # integrate in the lobe's own frame (about r): alpha from r, beta around it
+    na, nb = 96, 64
+    amax = min(math.pi, 8.0 / math.sqrt(max(n, 1.0)) + 0.05) if n > 4 else math.pi
+    al = (np.arange(na) + 0.5) * (amax / na)
+    be = (np.arange(nb) + 0.5) * (2 * math.pi / nb)
+    ca, sa = np.cos(al)[None, :, None], np.sin(al)[None, :, None]
+    cb = np.cos(be)[None, None, :]
+    # r = (sqrt(1 - mu^2), 0, mu); a frame (t, b, r) with t in the x-z plane
+    sr = np.sqrt(1 - mu ** 2)
+    # N . wi with wi = ca r + sa (cb t + sb b), t = (mu, 0, -sr)
+    cos_n = ca * mu + sa * cb * (-sr)
+    f = (n + 2) / (2 * math.pi) * ca ** n * np.maximum(cos_n, 0)
+    a = (f * sa).sum(axis=(1, 2)) * (amax / na) * (2 * math.pi / nb)
+    curve = np.clip(a, 0, 2).astype(np.float32)
+    _PHONG_CACHE[n] = curve
+    return curve
+
+
+def phong_albedo(mu: np.ndarray, exponent: np.ndarray) -> np.ndarray:
+    """(P,) A(mu, n) of the normalised Phong lobe (_phong_curve), exponents
+    quantised to 1/32 of an octave."""
+    mu = np.clip(np.asarray(mu, np.float64), 0, 1)
+    q = np.round(np.log2(np.maximum(np.asarray(exponent, np.float64), 1.0)) * 32) / 32
+    out = np.empty(mu.shape[0], np.float32)
+    values, inverse = np.unique(q, return_inverse=True)
+    for k, lq in enumerate(values):
+        rows = np.flatnonzero(inverse.reshape(-1) == k)
+        out[rows] = np.interp(mu[rows], _ALBEDO_MU, _phong_curve(float(2.0 ** lq)))
+    return out
+
+
+_ALBEDO_MU = np.linspace(0.0, 1.0, 33)
+_ALBEDO_CACHE: dict = {}
+
+
+def _fresnel_dielectric(cos_i, eta):
+    """Unpolarised Fresnel reflectance of a dielectric of relative index eta."""
+    c = np.abs(cos_i)
+    g2 = eta * eta - 1 + c * c
+    g = np.sqrt(np.maximum(g2, 0))
+    a = (g - c) / np.maximum(g + c, 1e-30)
+    b = (c * (g + c) - 1) / np.maximum(c * (g - c) + 1, 1e-30)
+    return np.where(g2 > 0, 0.5 * a * a * (1 + b * b), 1.0)
+
+
+def _albedo_curve(a2: float, f0: float) -> np.ndarray:
+    """E(mu) at _ALBEDO_MU of single-scattering GGX (alpha^2 = a2, Smith G)
+    with the real Fresnel of the IOR whose F0 is f0, by quadrature over the
+    hemisphere of light directions:
+    E(mu_o) = int D G F / (4 mu_o mu_i) mu_i dw_i."""
+    key = (a2, f0)
+    curve = _ALBEDO_CACHE.get(key)
+    if curve is not None:
+        return curve
+    sf = math.sqrt(min(max(f0, 0.0), 0.999))
+    eta = (1 + sf) / (1 - sf)
+    if a2 < 0.1 ** 4:
+        # (nearly) smooth: the lobe is a mirror, E = F(mu)
+        curve = np.clip(_fresnel_dielectric(_ALBEDO_MU, eta), 0, 1).astype(np.float32)
+        _ALBEDO_CACHE[key] = curve
+        return curve
+    mu_o = np.maximum(_ALBEDO_MU, 1e-3)[:, None, None]
+    nt, nphi = 64, 64
+    ti = (np.arange(nt) + 0.5) * (0.5 * math.pi / nt)
+    phi = (np.arange(nphi) + 0.5) * (math.pi / nphi)                 # symmetric in phi: [0, pi] twice
+    ct, st = np.cos(ti)[None, :, None], np.sin(ti)[None, :, None]
+    cp = np.cos(phi)[None, None, :]
+    so = np.sqrt(1 - mu_o ** 2)
+    wi = (st * cp, st * np.sin(phi)[None, None, :], ct)
+    hx, hy, hz = wi[0] + so, wi[1], wi[2] + mu_o
+    hl = np.sqrt(hx * hx + hy * hy + hz * hz)
+    cos_h = hz / hl
+    cos_oh = (so * hx + mu_o * hz) / hl
+    a2 = max(a2, 1e-7)
+    d = a2 / (math.pi * (cos_h ** 2 * (a2 - 1) + 1) ** 2)
+    g1 = lambda m: 2 * m / (m + np.sqrt(a2 + (1 - a2) * m * m))  # noqa: E731
+    f = d * g1(mu_o) * g1(ct) * _fresnel_dielectric(cos_oh, eta) / (4 * mu_o * ct)
+    e = (f * ct * st).sum(axis=(1, 2)) * (0.5 * math.pi / nt) * (2 * math.pi / nphi)
+    curve = np.clip(e, 0, 1).astype(np.float32)
+    _ALBEDO_CACHE[key] = curve
+    return curve
+
+
+def dielectric_albedo(mu: np.ndarray, alpha: np.ndarray, f0: np.ndarray) -> np.ndarray:
+    """(P,) directional albedo E(mu_o) of the Principled BSDF's dielectric
+    specular layer: GGX of alpha = roughness^2, the real Fresnel of the IOR
+    whose normal reflectance is F0. The (alpha, F0) pairs are quantised
+    (1/256 in alpha, 1e-6 in F0), each distinct pair's curve E(mu) computed
+    once (a small quadrature, _albedo_curve) and interpolated in mu."""
+    mu = np.clip(np.asarray(mu, np.float64), 0, 1)
+    qa = np.round(np.asarray(alpha, np.float64) * 256) / 256
+    qf = np.round(np.asarray(f0, np.float64), 6)
+    out = np.empty(mu.shape[0], np.float32)
+    pairs, inverse = np.unique(np.stack([qa, qf], axis=1), axis=0, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    for k, (a, f) in enumerate(pairs):                    # distinct (roughness, F0): few per material
+        rows = np.flatnonzero(inverse == k)
+        alpha = float(a)
+        out[rows] = np.interp(mu[rows], _ALBEDO_MU, _albedo_curve(alpha * alpha, float(f)))
+    return out
+
+
+@_op("bsdf_diffuse", 1)
+def _bsdf_diffuse(ctx, args, p):
+    b = Bundle.zeros(ctx.n)
+    b.add_diffuse(_v(args[0], ctx.n), _normal_arg(ctx, args[1]))
+    return b,
+
+
+@_op("bsdf_glossy", 1)
+def _bsdf_glossy(ctx, args, p):
+    """args colour, roughness, normal (Glossy / Metallic BSDF)."""
+    b = Bundle.zeros(ctx.n)
+    b.add_glossy(np.clip(_v(args[0], ctx.n), 0, None), np.clip(_f(args[1], ctx.n), 0, 1),
+                 _normal_arg(ctx, args[2]))
+    return b,
+
+
+@_op("emission", 1)
+def _emission(ctx, args, p):
+    b = Bundle.zeros(ctx.n)
+    b.emission = _v(args[0], ctx.n) * np.maximum(_f(args[1], ctx.n), 0)[:, None]
+    return b,
+
+
+@_op("transparent", 1)
+def _transparent(ctx, args, p):
+    b = Bundle.zeros(ctx.n)
+    b.transparent = np.clip(_v(args[0], ctx.n), 0, None)
+    return b,
+
+
+@_op("dielectric", 1)
+def _dielectric(ctx, args, p):
+    """Glass (params reflect True) or Refraction BSDF: args colour, ior, normal."""
+    n = ctx.n
+    c = np.clip(_v(args[0], n), 0, None)
+    b = Bundle.zeros(n)
+    b.add_dielectric(c, c if p.get("reflect", True) else np.zeros_like(c), np.maximum(_f(args[1], n), 1.0),
+                     _normal_arg(ctx, args[2]))
+    return b,
+
+
+@_op("mix_shader", 1)
+def _mix_shader(ctx, args, p):
+    """(1 - f) A + f B, f clamped to [0, 1]; an unconnected side is no closure."""
+    f = np.clip(_f(args[0], ctx.n), 0, 1)
+    a = args[1] if isinstance(args[1], Bundle) else Bundle.zeros(ctx.n)
+    b = args[2] if isinstance(args[2], Bundle) else Bundle.zeros(ctx.n)
+    return a.scaled(1 - f) + b.scaled(f),
+
+
+@_op("add_shader", 1)
+def _add_shader(ctx, args, p):
+    a = args[0] if isinstance(args[0], Bundle) else Bundle.zeros(ctx.n)
+    b = args[1] if isinstance(args[1], Bundle) else Bundle.zeros(ctx.n)
+    return a + b,
+
+
+# ---------------------------------------------------------------------------
+# evaluation
+# ---------------------------------------------------------------------------
+def _run(program: Program, ctx: Context, regs: list, ops) -> None:
+    for op in ops:
+        if op.kind == "bump":
+            _run_bump(program, ctx, regs, op)
+            continue
+        args = [regs[a] if isinstance(a, int) else a for a in op.args]
+        outs = OPS[op.kind].fn(ctx, args, op.params)
+        for k, value in enumerate(outs):
+            regs[op.out + k] = value
+
+
+def _run_bump(program: Program, ctx: Context, regs: list, op: Op) -> None:
+    """Bump: the height sub-graph (ops params 'height_ops', a list of op
+    indices into program.ops, already run once at the point) is run again
+    at the point shifted by dPdx and by dPdy, two tangent offsets of the
+    ray's footprint width (Cycles: the ray differentials)."""
+    height_reg = op.args[3]
+    sub = [program.ops[i] for i in op.params.get("height_ops", [])]
+    normal = ctx.normal
+    # tangent frame of the surface at the hit
+    helper = np.where(np.abs(normal[:, :1]) < 0.9, np.array([[1.0, 0, 0]], np.float32),
+                      np.array([[0, 1.0, 0]], np.float32))
+    tx = np.cross(normal, helper)
+    tx /= np.maximum(np.linalg.norm(tx, axis=1, keepdims=True), 1e-30)
+    ty = np.cross(normal, tx)
+    width = ctx.footprint if ctx.footprint is not None else np.full(ctx.n, 1e-3, np.float32)
+    width = np.maximum(np.asarray(width, np.float32) * op.params.get("filter_width", 1.0), 1e-6)[:, None]
+    heights = []
+    for d in (tx * width, ty * width):
+        shifted = ctx.shifted(d.astype(np.float32))
+        sregs = list(regs)
+        _run(program, shifted, sregs, sub)
+        heights.append(sregs[height_reg] if isinstance(height_reg, int) else height_reg)
+    h = regs[height_reg] if isinstance(height_reg, int) else height_reg
+    ctx.bump_dp = ((tx * width).astype(np.float32), (ty * width).astype(np.float32))
+    args = [regs[a] if isinstance(a, int) else a for a in op.args[:3]] + [h] + heights
+    regs[op.out] = OPS["bump"].fn(ctx, args, op.params)[0]
+
+
+def evaluate(program: Program, ctx: Context) -> Terms:
+    """The surface terms of ``program`` at the P points of ``ctx``."""
+    regs: list = [None] * program.n_registers
+    _run(program, ctx, regs, program.ops)
+    bundle = regs[program.surface]
+    if not isinstance(bundle, Bundle):
+        bundle = Bundle.zeros(ctx.n)
+    return resolve(bundle, ctx.normal)
+
+
+def evaluate_constant(program: Program) -> Terms:
+    """The terms of a program that reads no per-point input, at one point
+    (normal +Z): how the add-on gets a constant material's values."""
+    one = np.ones((1, 3), np.float32) * np.array([0, 0, 1], np.float32)
+    ctx = Context(1, np.zeros((1, 3), np.float32), one, one, one, None, lambda name: None)
+    return evaluate(program, ctx)

@@ -1,0 +1,147 @@
+"""addon/export/nodes.py: Blender node trees -> node programs. Every
+unsupported node (one test per kind) is named in a warning with the
+material and the socket it feeds; textured materials become programs;
+a scene of 20 image textures exports fast and reads each image once."""
+
+import time
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+
+def _material(name):
+    mat = bpy.data.materials.new(name)
+    nt = mat.node_tree
+    for node in list(nt.nodes):
+        if node.bl_idname != 'ShaderNodeOutputMaterial':
+            nt.nodes.remove(node)
+    out = next(n for n in nt.nodes if n.bl_idname == 'ShaderNodeOutputMaterial')
+    bsdf = nt.nodes.new('ShaderNodeBsdfDiffuse')
+    nt.links.new(bsdf.outputs[0], out.inputs["Surface"])
+    return mat, nt, bsdf
+
+
+def _convert(mat):
+    from lightcuts_addon.export.materials import convert_material
+    return convert_material(mat)
+
+
+# Nodes not evaluated natively and not baked here (their colour output on
+# the Diffuse BSDF's Color): each must be named, with material and socket.
+UNSUPPORTED = ['ShaderNodeTexVoronoi', 'ShaderNodeTexWave', 'ShaderNodeTexBrick', 'ShaderNodeTexMagic',
+               'ShaderNodeTexNoise', 'ShaderNodeTexWhiteNoise', 'ShaderNodeAmbientOcclusion',
+               'ShaderNodeLayerWeight', 'ShaderNodeFresnel', 'ShaderNodeObjectInfo', 'ShaderNodeLightPath',
+               'ShaderNodeBlackbody', 'ShaderNodeWavelength', 'ShaderNodeTexSky']
+
+
+@pytest.mark.parametrize("kind", UNSUPPORTED)
+def test_unsupported_node_is_named(addon, kind):
+    mat, nt, bsdf = _material(f"Uses{kind}")
+    node = nt.nodes.new(kind)
+    out = next(o for o in node.outputs if o.type in ('RGBA', 'VALUE'))
+    nt.links.new(out, bsdf.inputs["Color"])
+    info, warnings = _convert(mat)
+    assert any(f"'{mat.name}'" in w and node.name in w and kind in w and "Color" in w
+               for w in warnings), warnings
+
+
+def test_unsupported_math_operation_and_blend_mode_are_named(addon):
+    mat, nt, bsdf = _material("OddMix")
+    mix = nt.nodes.new('ShaderNodeMix')
+    mix.data_type = 'RGBA'
+    mix.blend_type = 'HUE'
+    nt.links.new(mix.outputs[2], bsdf.inputs["Color"])
+    _, warnings = _convert(mat)
+    assert any("'OddMix'" in w and "HUE" in w for w in warnings), warnings
+
+
+def test_textured_material_becomes_a_program(addon):
+    mat, nt, bsdf = _material("Textured")
+    image = bpy.data.images.new("Tiny", 2, 2, float_buffer=True)
+    image.pixels.foreach_set(np.array([1, 0, 0, 1, 0, 1, 0, 1, 0, 0, 1, 1, 1, 1, 1, 1], np.float32))
+    tex = nt.nodes.new('ShaderNodeTexImage')
+    tex.image = image
+    nt.links.new(tex.outputs["Color"], bsdf.inputs["Color"])
+    info, warnings = _convert(mat)
+    assert warnings == []
+    assert info.program is not None and "uv:" in info.program.attributes
+    # the constants are the texture's mean over the UV square
+    np.testing.assert_allclose(info.diffuse, [0.5, 0.5, 0.5], atol=1e-5)
+
+
+def test_constant_node_graph_folds_to_constants(addon):
+    """Math / RGB / Mix nodes without per-point inputs: no program, the
+    evaluated constant."""
+    mat, nt, bsdf = _material("Folded")
+    rgb = nt.nodes.new('ShaderNodeRGB')
+    rgb.outputs[0].default_value = (0.2, 0.4, 0.6, 1.0)
+    mix = nt.nodes.new('ShaderNodeMix')
+    mix.data_type = 'RGBA'
+    mix.blend_type = 'MULTIPLY'
+    mix.inputs[0].default_value = 1.0
+    mix.inputs[7].default_value = (0.5, 0.5, 0.5, 1.0)
+    nt.links.new(rgb.outputs[0], mix.inputs[6])
+    nt.links.new(mix.outputs[2], bsdf.inputs["Color"])
+    info, warnings = _convert(mat)
+    assert warnings == [] and info.program is None
+    np.testing.assert_allclose(info.diffuse, [0.1, 0.2, 0.3], atol=1e-6)
+
+
+def test_missing_uv_map_is_named(empty_scene):
+    from lightcuts_addon.export.scene import export_scene
+    scene = empty_scene
+    mat, nt, bsdf = _material("NeedsUV")
+    uvnode = nt.nodes.new('ShaderNodeUVMap')
+    uvnode.uv_map = "Decals"
+    sep = nt.nodes.new('ShaderNodeSeparateXYZ')
+    nt.links.new(uvnode.outputs[0], sep.inputs[0])
+    nt.links.new(sep.outputs[0], bsdf.inputs["Color"])
+    bpy.ops.mesh.primitive_plane_add(size=2)
+    plane = bpy.context.object
+    plane.data.materials.append(mat)
+    cam = bpy.data.objects.new("Cam", bpy.data.cameras.new("Cam"))
+    cam.location = (0, 0, 5)
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    scene.collection.objects.link(bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", 'SUN')))
+    result = export_scene(bpy.context.evaluated_depsgraph_get())
+    assert any(f"'{plane.name}'" in w and "Decals" in w for w in result.warnings), result.warnings
+
+
+def test_twenty_image_textures_export_fast_and_read_once(empty_scene):
+    """20 materials with one 512 x 512 image each, plus every material also
+    using a shared image: the export takes <= 2 s and reads each image's
+    pixels once."""
+    from lightcuts_addon.export.scene import export_scene
+    scene = empty_scene
+    shared = bpy.data.images.new("Shared", 256, 256)
+    for i in range(20):
+        image = bpy.data.images.new(f"Tex{i}", 512, 512)
+        mat, nt, bsdf = _material(f"Mat{i}")
+        tex = nt.nodes.new('ShaderNodeTexImage')
+        tex.image = image
+        tex2 = nt.nodes.new('ShaderNodeTexImage')
+        tex2.image = shared
+        mix = nt.nodes.new('ShaderNodeMix')
+        mix.data_type = 'RGBA'
+        nt.links.new(tex.outputs["Color"], mix.inputs[6])
+        nt.links.new(tex2.outputs["Color"], mix.inputs[7])
+        nt.links.new(mix.outputs[2], bsdf.inputs["Color"])
+        bpy.ops.mesh.primitive_plane_add(size=1, location=(i % 5 * 1.2, i // 5 * 1.2, 0))
+        bpy.context.object.data.materials.append(mat)
+    cam = bpy.data.objects.new("Cam", bpy.data.cameras.new("Cam"))
+    cam.location = (2.4, 1.8, 8)
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    scene.collection.objects.link(bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", 'SUN')))
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    import lightcuts_core.shader_nodes  # noqa: F401  (module imports are not the export's time)
+    t0 = time.perf_counter()
+    result = export_scene(depsgraph)
+    elapsed = time.perf_counter() - t0
+    print(f"20 textured materials: export {elapsed:.2f} s, {len(result.scene.textures)} textures")
+    assert elapsed <= 2.0
+    assert len(result.scene.textures) == 21
+    assert result.stats["texture_reads"] == 21

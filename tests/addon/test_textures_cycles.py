@@ -1,0 +1,120 @@
+"""Per-hit materials against converged Cycles renders (issue 13): image
+textures (sRGB and Non-Color, Closest and Linear), Mapping, a colour
+attribute, a Color Ramp on a Gradient, a normal map and a bump map under a
+grazing sun, Blender's default surface.
+
+References: tests/data/cycles_tex_<kind>.exr, made by
+tests/data/make_texture_refs.py from tests/addon/texture_scenes.py (direct
+light, pixel-centre sampling). The Lightcuts engine renders the same scene
+(spp 1 at the pixel centre) and is compared over the pixels brighter than
+1% of the mean: mean relative luminance error and bias.
+"""
+
+import importlib
+import os
+import sys
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+DATA = os.path.join(HERE, "..", "data")
+sys.path.insert(0, HERE)
+sys.path.insert(0, DATA)
+
+import texture_scenes  # noqa: E402
+
+LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
+# (mean relative error, |bias|) per kind, issue 13's figures
+LIMITS = {"checker_srgb": (0.015, 0.005), "checker_linear": (0.015, 0.005), "mapping": (0.015, 0.005),
+          "color_attr": (0.015, 0.005), "ramp": (0.015, 0.005), "normal_map": (0.02, 0.02),
+          "bump": (0.02, 0.02), "noise": (0.03, 0.03), "default": (0.015, 0.015)}
+
+
+def compare(img, ref):
+    y, yr = img @ LUMINANCE, ref @ LUMINANCE
+    mask = yr > 0.01 * yr.mean()
+    return {"mean_rel_err": float(np.mean(np.abs(y[mask] - yr[mask]) / yr[mask])),
+            "bias": float((y[mask] - yr[mask]).sum() / yr[mask].sum()),
+            "pixels": int(mask.sum())}
+
+
+def reference(kind):
+    from lightcuts_addon.cycles_reference import read_rgb
+    path = os.path.join(DATA, f"cycles_tex_{kind}.exr")
+    if not os.path.exists(path):
+        pytest.fail(f"{path} is missing: run tests/data/make_texture_refs.py {kind}")
+    return read_rgb(path)
+
+
+def render_lightcuts(kind, tmp_path, error=0.002):
+    scene = texture_scenes.build_scene(kind)
+    scene.render.engine = "LIGHTCUTS"
+    props = scene.lightcuts
+    props.spp = 1
+    props.light_budget = 4096
+    props.error = error
+    scene.render.image_settings.file_format = "OPEN_EXR"
+    scene.render.image_settings.color_depth = "32"
+    scene.view_settings.view_transform = "Standard"
+    scene.render.filepath = str(tmp_path / f"lightcuts_{kind}.exr")
+    bpy.ops.render.render(write_still=True)
+    import lightcuts_addon
+    engine = importlib.import_module(lightcuts_addon.__name__ + ".engine")
+    record = engine.LAST_RENDER
+    assert record.get("error") is None, record.get("error")
+    from lightcuts_addon.cycles_reference import read_rgb
+    return read_rgb(scene.render.filepath), record
+
+
+@pytest.mark.parametrize("kind", ["checker_srgb", "checker_linear", "mapping", "color_attr", "ramp",
+                                  "normal_map", "bump"])
+def test_matches_cycles(kind, addon, tmp_path):
+    img, record = render_lightcuts(kind, tmp_path)
+    stats = compare(img, reference(kind))
+    warnings = [m for level, m in record.get("reports", []) if level == 'WARNING']
+    print(f"{kind}: mean |rel err| {100 * stats['mean_rel_err']:.3f}%, bias {100 * stats['bias']:+.3f}%, "
+          f"{stats['pixels']} px; warnings {warnings}")
+    assert stats["pixels"] > 1000
+    err, bias = LIMITS[kind]
+    assert stats["mean_rel_err"] <= err, (kind, stats)
+    assert abs(stats["bias"]) <= bias, (kind, stats)
+    assert not any("not supported" in w for w in warnings), warnings
+    assert record["scene"].mat_program, "the material should vary per point"
+
+
+def test_default_surface_matches_cycles(addon, tmp_path):
+    """A material-less cube on a material-less floor under a uniform world
+    and a 5 degree sun renders as Cycles' default surface (a Principled BSDF
+    at its defaults), not as a Lambert 0.8 (2.6% too bright, measured)."""
+    img, record = render_lightcuts("default", tmp_path, error=0.005)
+    stats = compare(img, reference("default"))
+    print(f"default: mean |rel err| {100 * stats['mean_rel_err']:.3f}%, bias {100 * stats['bias']:+.3f}%")
+    assert stats["pixels"] > 1000
+    assert stats["mean_rel_err"] <= 0.015, stats
+    assert abs(stats["bias"]) <= 0.005, stats
+    lc = record["scene"]
+    assert set(lc.mat_names) == {"Default"} and lc.mat_program and lc.mat_program[0]
+
+
+def test_noise_texture_baked_through_cycles_matches(addon, tmp_path):
+    """A Noise Texture (not evaluated natively) is baked by Blender's Cycles
+    in the pre-render step of a background render (addon/bake.py), cached by
+    its hash, and looked up per hit: <= 3% against Cycles."""
+    img, record = render_lightcuts("noise", tmp_path)
+    stats = compare(img, reference("noise"))
+    warnings = [m for level, m in record.get("reports", []) if level == 'WARNING']
+    print(f"noise: mean |rel err| {100 * stats['mean_rel_err']:.3f}%, bias {100 * stats['bias']:+.3f}%; {warnings}")
+    assert not any("not supported" in w for w in warnings), warnings
+    assert stats["mean_rel_err"] <= 0.03, stats
+    assert abs(stats["bias"]) <= 0.03, stats
+    baked = [im for im in bpy.data.images if im.name.startswith("LC bake ")]
+    assert len(baked) == 1
+    # a second render reuses the bake (same key: nothing baked again)
+    from lightcuts_addon.bake import bake_procedurals
+    assert bake_procedurals(bpy.context.scene)[0] == 0
+    # a changed node is baked again
+    bpy.data.materials["Noisy"].node_tree.nodes["Noise Texture"].inputs["Scale"].default_value = 5.0
+    assert bake_procedurals(bpy.context.scene)[0] == 1

@@ -1,0 +1,56 @@
+"""Render the converged Cycles references of the texture scenes (run once).
+
+    .venv/bin/python tests/data/make_texture_refs.py [KIND ...] [--samples N]
+
+For each kind of tests/addon/texture_scenes.py: two Cycles renders with
+different seeds (direct light only, pixel-centre Gaussian 0.01 px filter,
+make_cycles_refs.converge), averaged and written as
+tests/data/cycles_tex_<kind>.exr with the noise estimate in its header.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(HERE, "..", "addon"))
+sys.path.insert(0, HERE)
+
+import bpy  # noqa: E402
+
+import texture_scenes  # noqa: E402
+from lightcuts_addon.cycles_reference import read_rgb  # noqa: E402
+from make_cycles_refs import converge  # noqa: E402
+
+
+def render_cycles(kind, samples, seed, tmpdir):
+    scene = texture_scenes.build_scene(kind)
+    texture_scenes.cycles_settings(scene, samples, seed)
+    path = os.path.join(tmpdir, f"{kind}_{seed}.exr")
+    scene.render.filepath = path
+    bpy.ops.render.render(write_still=True)
+    return read_rgb(path)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    kinds = list(texture_scenes.KINDS)
+    ap.add_argument("kinds", nargs="*", default=kinds, help=f"any of {', '.join(kinds)} (default: all)")
+    ap.add_argument("--samples", type=int, default=None, help="total samples (split over two seeds)")
+    ap.add_argument("--out", default=HERE)
+    args = ap.parse_args(argv)
+    unknown = sorted(set(args.kinds) - set(kinds))
+    if unknown:
+        ap.error(f"unknown kinds {unknown}: expected any of {kinds}")
+    with tempfile.TemporaryDirectory() as tmp:
+        for kind in args.kinds:
+            samples = args.samples or texture_scenes.SAMPLES.get(kind, texture_scenes.DEFAULT_SAMPLES)
+            converge(lambda n, seed: render_cycles(kind, n, seed, tmp), kind, samples,
+                     os.path.join(args.out, f"cycles_tex_{kind}.exr"))
+
+
+if __name__ == "__main__":
+    main()

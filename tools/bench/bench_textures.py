@@ -1,0 +1,146 @@
+"""What per-hit materials cost: the benchmark room (lightcuts_core.testscenes,
+1,000 point lights) rendered with plain per-material colours, then with
+every material a node program: an image texture (512 x 512, mip-mapped,
+UV-mapped in metres) on its colour through a Mapping rotation and a Color
+Ramp mix, and a tangent-space normal map (512 x 512). Prints both render
+times, the surface-evaluation time inside the textured one, and the
+overhead (issue 13's target: <= 15%).
+
+    .venv/bin/python tools/bench/bench_textures.py [--width 320 --height 240] [--lights 1000] [--repeat 2]
+
+Both renders use the same settings (block cuts, visibility grid off so no
+cache is involved, worker processes off: the shading points are made in
+this process either way). The times are the render's wall times, best of
+--repeat.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+import numpy as np
+
+from lightcuts_core import shader_nodes as sn
+from lightcuts_core import surface as surface_module
+from lightcuts_core import testscenes
+from lightcuts_core.render import Renderer, RenderSettings
+from lightcuts_core.textures import ImageTexture
+
+
+def _images(n=512, seed=1):
+    rng = np.random.default_rng(seed)
+    i, j = np.meshgrid(np.arange(n), np.arange(n))
+    wood = np.ones((n, n, 4), np.float32)
+    grain = 0.5 + 0.5 * np.sin(i / n * 40 * math.pi + 3 * np.sin(j / n * 6 * math.pi))
+    wood[..., 0] = 0.35 + 0.3 * grain
+    wood[..., 1] = 0.22 + 0.2 * grain
+    wood[..., 2] = 0.12 + 0.1 * grain
+    wood[..., :3] += rng.uniform(-0.03, 0.03, (n, n, 3))
+    u = (i + 0.5) / n
+    slope = 0.4 * np.cos(2 * math.pi * 12 * u)
+    nrm = np.stack([-slope, np.zeros_like(slope), np.ones_like(slope)], -1)
+    nrm /= np.linalg.norm(nrm, axis=-1, keepdims=True)
+    normal = np.ones((n, n, 4), np.float32)
+    normal[..., :3] = 0.5 + 0.5 * nrm
+    return ImageTexture("wood", np.clip(wood, 0, 1)), ImageTexture("ridges", normal)
+
+
+def _program(base_colour, specular, exponent):
+    """uv -> Mapping (rotation 20 deg, scale 1.5) -> wood texture; a Color
+    Ramp on its luminance mixed in; the normal map; a Diffuse BSDF (plus the
+    material's own glossy lobe, as in the plain scene)."""
+    ramp = np.linspace(0, 1, 256)[:, None] * np.array([[1.0, 0.9, 0.8, 1.0]]) + np.array([[0.1, 0.1, 0.1, 0]])
+    ops = [
+        sn.Op("attribute", 0, [], {"name": "uv:"}),
+        sn.Op("mapping", 1, [0, [0.0, 0.0, 0.0], [0.0, 0.0, math.radians(20)], [1.5, 1.5, 1.0]], {"type": "POINT"}),
+        sn.Op("tex_image", 2, [1], {"texture": 0, "interpolation": "Linear", "extension": "REPEAT",
+                                    "footprint_attr": "uv:", "footprint_scale": 1.5}),
+        sn.Op("to_float", 4, [2], {"mode": "color"}),
+        sn.Op("table", 5, [4], {"table": np.clip(ramp, 0, 1).tolist(), "mode": "ramp"}),
+        sn.Op("mix", 6, [[0.3], 2, 5], {"data_type": "RGBA", "blend": "MULTIPLY"}),
+        sn.Op("mix", 7, [[0.5], 6, [float(c) for c in base_colour]], {"data_type": "RGBA", "blend": "MIX"}),
+        sn.Op("tex_image", 8, [0], {"texture": 1, "interpolation": "Linear", "extension": "REPEAT",
+                                    "footprint_attr": "uv:"}),
+        sn.Op("normal_map", 10, [[1.0], 8], {"tangent": "tangent:"}),
+        sn.Op("bsdf_diffuse", 11, [7, 10]),
+    ]
+    if np.max(specular) > 0:
+        alpha = math.sqrt(2.0 / (float(exponent) + 2.0))            # n = 2 / alpha^2 - 2
+        ops.append(sn.Op("bsdf_glossy", 12, [[float(c) for c in specular], [math.sqrt(alpha)], 10]))
+        ops.append(sn.Op("add_shader", 13, [11, 12]))
+        return sn.Program(ops, 14, 13, ["uv:", "tangent:"], [0, 1])
+    return sn.Program(ops, 12, 11, ["uv:", "tangent:"], [0, 1])
+
+
+def textured(scene):
+    """The same scene with every material a node program (see module doc):
+    UVs = the two world axes of each triangle's plane, in metres."""
+    v = scene.tri_vertices
+    n = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
+    axis = np.argmax(np.abs(n), axis=1)                       # drop the normal's axis
+    keep = np.array([[1, 2], [0, 2], [0, 1]])[axis]           # (T,2)
+    uv = np.take_along_axis(v, np.repeat(keep[:, None, :], 3, axis=1), axis=2).astype(np.float32)
+    tangent = np.zeros((v.shape[0], 3, 4), np.float32)
+    tangent[np.arange(v.shape[0]), :, keep[:, 0]] = 1.0
+    tangent[..., 3] = 1.0
+    scene.corner_attributes = {"uv:": uv, "tangent:": tangent}
+    scene.textures = list(_images())
+    scene.mat_program = tuple(_program(c, s, e).to_json()
+                              for c, s, e in zip(scene.mat_diffuse, scene.mat_specular, scene.mat_exponent))
+    scene.programs = None
+    return scene.validate()
+
+
+def timed_render(scene, settings, repeat):
+    renderer = Renderer(scene)
+    try:
+        best = None
+        spent = 0.0
+        original = surface_module.evaluate_surface
+        for _ in range(repeat):
+            clock = [0.0]
+
+            def counted(sc, hit, _orig=original, _clock=clock):
+                t0 = time.perf_counter()
+                out = _orig(sc, hit)
+                _clock[0] += time.perf_counter() - t0
+                return out
+            import lightcuts_core.render as render_module
+            render_module.evaluate_surface = counted
+            try:
+                t0 = time.perf_counter()
+                result = renderer.render(settings)
+                elapsed = time.perf_counter() - t0
+            finally:
+                render_module.evaluate_surface = original
+            if best is None or elapsed < best:
+                best, spent = elapsed, clock[0]
+        return best, spent, result
+    finally:
+        renderer.close()
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--width", type=int, default=320)
+    ap.add_argument("--height", type=int, default=240)
+    ap.add_argument("--lights", type=int, default=1000)
+    ap.add_argument("--repeat", type=int, default=2)
+    args = ap.parse_args(argv)
+    settings = RenderSettings(visibility_grid=False, processes=False)
+    plain = testscenes.room_with_point_lights(args.lights, args.width, args.height)
+    t_plain, s_plain, r_plain = timed_render(plain, settings, args.repeat)
+    tex = textured(testscenes.room_with_point_lights(args.lights, args.width, args.height))
+    t_tex, s_tex, r_tex = timed_render(tex, settings, args.repeat)
+    overhead = (t_tex - t_plain) / t_plain
+    print(f"{args.width}x{args.height}, {args.lights} lights: plain colours {t_plain:.2f} s "
+          f"(surfaces {s_plain:.3f} s), textured + normal-mapped + nodes {t_tex:.2f} s "
+          f"(surfaces {s_tex:.3f} s, {100 * s_tex / t_tex:.1f}% of the render); "
+          f"overhead {100 * overhead:+.1f}% (target <= 15%); cut mean {r_plain.stats['cut_mean']:.1f} vs "
+          f"{r_tex.stats['cut_mean']:.1f}")
+
+
+if __name__ == "__main__":
+    main()
