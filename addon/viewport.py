@@ -283,14 +283,15 @@ class ViewportExport:
         self.tri_vertices, self.tri_normals, self.tri_material = (
             meshes.tri_vertices, meshes.tri_normals, meshes.tri_material)
         self._objects = {"tri_object": meshes.tri_object, "object_names": meshes.object_names,
-                         "object_pass_index": meshes.object_pass_index}
+                         "object_pass_index": meshes.object_pass_index,
+                         "corner_attributes": meshes.attributes}  # UVs, colours, tangents (programs)
         self._mesh_warnings = list(meshes.warnings)
         self._set_materials(table)
 
     def _set_materials(self, table):
         self._material_order = list(table.order)
         self._material_arrays = table.arrays()
-        self._material_fields = {**table.surface_arrays(),
+        self._material_fields = {**table.surface_arrays(), **table.program_fields(),
                                  "mat_pass_index": np.array(table.pass_indices, np.int32)}
         self._emission = table.emission()
         self._material_warnings = list(table.warnings)
