@@ -32,6 +32,7 @@ def make_settings(props):
     from lightcuts_core.render import RenderSettings
     return RenderSettings(
         error=float(props.error), max_cut=int(props.max_cut), spp=int(props.spp),
+        lens_samples=int(getattr(props, "lens_samples", 16)),
         tile_size=int(props.tile_size), threads=int(props.threads) or None,
         processes=bool(props.use_processes),
         seed=int(props.seed), block_cuts=bool(props.use_block_cuts),

@@ -34,6 +34,11 @@ class LightcutsRenderSettings(bpy.types.PropertyGroup):
         name="Samples",
         description="Camera samples per pixel",
         default=1, min=1, soft_max=64)
+    lens_samples: IntProperty(
+        name="Lens Samples",
+        description="With the camera's Depth of Field on: lens (aperture) samples traced for each "
+                    "camera sample, each shaded with its own lightcut",
+        default=16, min=1, soft_max=1024)
     seed: IntProperty(
         name="Seed",
         description="Seed of the light conversions and pixel samples",

@@ -39,6 +39,10 @@ class LIGHTCUTS_RENDER_PT_settings(LightcutsPanel, bpy.types.Panel):
         col.prop(settings, "emission_budget")
         col = layout.column(align=True)
         col.prop(settings, "spp")
+        sub = col.column(align=True)
+        camera = context.scene.camera
+        sub.active = bool(camera and camera.type == 'CAMERA' and camera.data.dof.use_dof)
+        sub.prop(settings, "lens_samples")
         col.prop(settings, "seed")
         col = layout.column(align=True)
         col.prop(settings, "tile_size")

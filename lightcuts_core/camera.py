@@ -167,3 +167,87 @@ def look_at(eye, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
     m = np.eye(4)
     m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = r, u, -f, eye
     return m
+
+
+# -- depth of field (thin lens, as Cycles' camera_sample_perspective) ----------
+
+def lens_sample_count(scene, lens_samples: int) -> int:
+    """Lens samples per pixel sample: ``lens_samples`` with depth of field
+    (scene.camera_aperture_radius > 0), else 1."""
+    return int(lens_samples) if getattr(scene, "camera_aperture_radius", 0.0) > 0 else 1
+
+
+def camera_samples(scene, spp: int, lens_samples: int, seed: int, pixel_count: int):
+    """Sub-pixel offsets (Q, S, 2) and lens positions (Q, S, 2) in [0,1)^2
+    (None without depth of field) of the S = spp x L samples of each of Q
+    pixels, L = lens_sample_count(scene, lens_samples): each pixel sample
+    (sample_offsets) is repeated for L lens samples. The lens positions of
+    a pixel are stratified over its S samples (a jittered grid, its strata
+    shuffled per pixel so they do not follow the pixel strata)."""
+    offsets = sample_offsets(spp, seed, pixel_count)
+    n_lens = lens_sample_count(scene, lens_samples)
+    if n_lens == 1 and getattr(scene, "camera_aperture_radius", 0.0) <= 0:
+        return offsets, None
+    offsets = np.repeat(offsets, n_lens, axis=1)
+    s = offsets.shape[1]
+    cols = math.ceil(math.sqrt(s))
+    rows = math.ceil(s / cols)
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed) & 0xFFFFFFFF, 0x1E25]))
+    # a random choice of s of the cols x rows strata per pixel, jittered
+    stratum = np.argsort(rng.random((pixel_count, cols * rows)), axis=1)[:, :s]
+    cell = np.stack([stratum % cols, stratum // cols], axis=-1).astype(np.float64)
+    lens = (cell + rng.random((pixel_count, s, 2))) / np.array([cols, rows])
+    return offsets, lens
+
+
+def aperture_positions(lens_uv: np.ndarray, blades: int = 0, rotation: float = 0.0) -> np.ndarray:
+    """Points (R,2) on the unit aperture from uniform samples (R,2) in
+    [0,1)^2: the unit disk by Shirley & Chiu's (1997) concentric map when
+    blades < 3, else the regular polygon of ``blades`` corners inscribed
+    in the unit circle, rotated by ``rotation`` (Cycles'
+    regular_polygon_sample: a corner's triangle picked by u, then a
+    uniform point in it)."""
+    u = lens_uv[:, 0].astype(np.float64)
+    v = lens_uv[:, 1].astype(np.float64)
+    if blades < 3:
+        a, b = 2 * u - 1, 2 * v - 1
+        first = np.abs(a) > np.abs(b)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = np.where(first, a, b)
+            phi = np.where(first, (math.pi / 4) * (b / a), math.pi / 2 - (math.pi / 4) * (a / b))
+        phi = np.where((a == 0) & (b == 0), 0.0, phi)
+        return np.stack([r * np.cos(phi), r * np.sin(phi)], axis=1)
+    n = float(blades)
+    corner = np.floor(u * n)
+    u = u * n - corner
+    u = np.sqrt(u)                                  # uniform in the triangle
+    v = v * u
+    u = 1.0 - u
+    angle = math.pi / n
+    px, py = (u + v) * math.cos(angle), (u - v) * math.sin(angle)
+    rot = rotation + corner * 2 * math.pi / n
+    cr, sr = np.cos(rot), np.sin(rot)
+    return np.stack([cr * px - sr * py, sr * px + cr * py], axis=1)
+
+
+def thin_lens_rays(scene, origin: np.ndarray, direction: np.ndarray, lens_uv: np.ndarray):
+    """The pinhole rays (origin, direction (R,3)) of generate_rays turned into
+    thin-lens rays through lens_uv (R,2) in [0,1)^2 (Cycles' model): the
+    ray leaves the aperture point P = eye + r (x right + y up), r =
+    scene.camera_aperture_radius, and passes through the pinhole ray's point
+    on the plane of focus, at distance scene.camera_focus_distance along the
+    view axis: Pfocus = o + d * focus / dot(d, forward). Returns float32
+    origin and unit direction."""
+    m = np.asarray(scene.camera_to_world, np.float64)
+    rot = m[:3, :3] / np.linalg.norm(m[:3, :3], axis=0, keepdims=True)
+    right, up, forward = rot[:, 0], rot[:, 1], -rot[:, 2]
+    lens = aperture_positions(lens_uv, int(scene.camera_aperture_blades),
+                              float(scene.camera_aperture_rotation)) * float(scene.camera_aperture_radius)
+    o = origin.astype(np.float64)
+    d = direction.astype(np.float64)
+    ft = float(scene.camera_focus_distance) / (d @ forward)          # ft = focus / D.z
+    focus = o + d * ft[:, None]                                       # Pfocus = D * ft
+    p = o + lens[:, 0:1] * right + lens[:, 1:2] * up                  # P on the aperture
+    nd = focus - p
+    nd /= np.linalg.norm(nd, axis=1, keepdims=True)                   # D = normalize(Pfocus - P)
+    return np.ascontiguousarray(p, np.float32), np.ascontiguousarray(nd, np.float32)

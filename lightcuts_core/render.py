@@ -11,7 +11,7 @@ from typing import Callable
 
 import numpy as np
 
-from .camera import filter_weights, generate_rays, sample_offsets
+from .camera import camera_samples, filter_weights, generate_rays, lens_sample_count, thin_lens_rays
 from .cancel import Cancelled
 from .lightcuts import LightForest
 from .raytrace import Tracer, default_threads
@@ -86,6 +86,9 @@ class RenderSettings:
     # defaults).
     aovs: tuple = ()
     mist: object = None
+    # Depth of field (scene.camera_aperture_radius > 0): lens samples traced
+    # for each of the spp pixel samples (camera.camera_samples).
+    lens_samples: int = 16
 
     def validate(self) -> "RenderSettings":
         from .aovs import check_names
@@ -96,6 +99,8 @@ class RenderSettings:
             raise ValueError(f"max_cut must be >= 1, got {self.max_cut}")
         if self.spp < 1:
             raise ValueError(f"spp must be >= 1, got {self.spp}")
+        if self.lens_samples < 1:
+            raise ValueError(f"lens_samples must be >= 1, got {self.lens_samples}")
         if self.tile_size < 1:
             raise ValueError(f"tile_size must be >= 1, got {self.tile_size}")
         if self.block_size < 1 or self.block_size & (self.block_size - 1):
@@ -461,7 +466,8 @@ class Renderer:
         t_start = time.perf_counter()  # (the set-ups above are timed in self.timings)
         timings = {k: v for k, v in self.timings.items()}
         timer = PhaseTimer(timings)
-        w, h, spp = scene.width, scene.height, settings.spp
+        # samples per pixel: spp pixel samples x lens samples (depth of field)
+        w, h, spp = scene.width, scene.height, settings.spp * lens_sample_count(scene, settings.lens_samples)
         ts = settings.tile_size
 
         with timer("camera_rays"):
@@ -473,11 +479,14 @@ class Renderer:
             tile_id = (ys // ts) * ((w + ts - 1) // ts) + xs // ts
             order = np.argsort(tile_id, kind="stable")
             xs, ys, tile_id = xs[order], ys[order], tile_id[order]
-            offsets = sample_offsets(spp, settings.seed, xs.size)  # (Q, spp, 2)
+            offsets, lens_uv = camera_samples(scene, settings.spp, settings.lens_samples, settings.seed,
+                                              xs.size)  # (Q, spp, 2)
             weights = filter_weights(offsets, settings.filter, settings.filter_width).reshape(-1)
             px = (xs[:, None] + offsets[..., 0]).reshape(-1)
             py = (ys[:, None] + offsets[..., 1]).reshape(-1)
             origin, direction = generate_rays(scene, px, py)
+            if lens_uv is not None:  # depth of field: rays through the aperture
+                origin, direction = thin_lens_rays(scene, origin, direction, lens_uv.reshape(-1, 2))
             origin = origin + direction * np.float32(scene.clip_start)
             hits = self.tracer.intersect(origin, direction)
             hits.t[hits.t > scene.clip_end] = np.inf

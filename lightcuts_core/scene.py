@@ -55,7 +55,12 @@ _SCALAR_FIELDS = {
     "height": int,
 }
 # Scalars added within version 1: files written before them load with these.
-_OPTIONAL_SCALARS = {"n_vpl": 0, "vpl_clamp": 0.0}
+_OPTIONAL_SCALARS = {"n_vpl": 0, "vpl_clamp": 0.0,
+                     # depth of field (camera.thin_lens_rays): aperture radius
+                     # in metres (0 = pinhole), focus distance along the view
+                     # axis, blades (< 3 = a round aperture), rotation (radians)
+                     "camera_aperture_radius": 0.0, "camera_focus_distance": 10.0,
+                     "camera_aperture_blades": 0, "camera_aperture_rotation": 0.0}
 # Per-material arrays added within version 1 (lightcuts_core/surface.py):
 # name -> (dtype, shape pattern, value of every row when absent).
 _OPTIONAL_MATERIAL_ARRAYS = {
@@ -101,6 +106,11 @@ class Scene:
     camera_fov: float = math.radians(39.6)
     camera_ortho_scale: float = 6.0
     camera_shift: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(2))
+    # Depth of field (thin lens, camera.thin_lens_rays); radius 0 = a pinhole.
+    camera_aperture_radius: float = 0.0
+    camera_focus_distance: float = 10.0
+    camera_aperture_blades: int = 0
+    camera_aperture_rotation: float = 0.0
     width: int = 320
     height: int = 240
     clip_start: float = 1e-3
@@ -253,6 +263,11 @@ class Scene:
 
         if not 0 <= self.n_vpl <= self.n_oriented:
             raise SceneError(f"n_vpl: must lie in [0, {self.n_oriented}] (the oriented lights), got {self.n_vpl}")
+        if self.camera_aperture_radius < 0:
+            raise SceneError(f"camera_aperture_radius: must be >= 0, got {self.camera_aperture_radius}")
+        if self.camera_aperture_radius > 0 and not self.camera_focus_distance > 0:
+            raise SceneError(f"camera_focus_distance: must be > 0 with depth of field, got "
+                             f"{self.camera_focus_distance}")
         if not (math.isfinite(self.vpl_clamp) and self.vpl_clamp >= 0):
             raise SceneError(f"vpl_clamp: must be a finite distance >= 0, got {self.vpl_clamp}")
 

@@ -101,4 +101,40 @@ def export_camera(scene, width: int, height: int, camera_object=None) -> tuple[d
         out["camera_fov"] = 2.0 * math.atan(0.5 * sensor / cam.lens * ratio)
     if out["camera_type"] == "PERSP" and not (0.0 < out["camera_fov"] < math.pi - 1e-6):
         raise ExportError(f"Camera '{ob.name}': field of view out of range")
+    out.update(depth_of_field(ob, cam, camera_to_world, warnings))
     return out, warnings
+
+
+def depth_of_field(ob, cam, camera_to_world: np.ndarray, warnings: list) -> dict:
+    """The thin-lens fields of a Scene for a camera with Depth of Field on
+    ({} without), as Cycles derives them (blender/camera.cpp):
+    aperture radius = lens (m) / (2 f-stop) for perspective cameras,
+    1 / (2 f-stop) for orthographic ones; focus distance = the focus
+    object's distance along the view axis, |dot(view axis, camera - object)|,
+    or Focus Distance; Blades (< 3: round) and Rotation."""
+    dof = cam.dof
+    if not dof.use_dof:
+        return {}
+    fstop = max(float(dof.aperture_fstop), 1e-5)
+    if cam.type == 'ORTHO':
+        radius = 1.0 / (2.0 * fstop)
+    else:
+        radius = float(cam.lens) * 1e-3 / (2.0 * fstop)     # aperturesize = lens / (2 N)
+    focus = float(dof.focus_distance)
+    if dof.focus_object is not None:
+        if getattr(dof, "focus_subtarget", ""):
+            warnings.append(f"Camera '{ob.name}': the focus bone '{dof.focus_subtarget}' is not supported; "
+                            f"focusing on the origin of '{dof.focus_object.name}'")
+        target = np.array(dof.focus_object.matrix_world.translation, np.float64)
+        view_axis = camera_to_world[:3, 2]
+        focus = abs(float(np.dot(view_axis, camera_to_world[:3, 3] - target)))
+    if abs(float(dof.aperture_ratio) - 1.0) > 1e-6:
+        warnings.append(f"Camera '{ob.name}': aperture ratio {dof.aperture_ratio:g} (anamorphic bokeh) is not "
+                        "supported; rendering a round aperture")
+    if not focus > 0:
+        warnings.append(f"Camera '{ob.name}': depth of field with focus distance 0; rendered in focus")
+        return {}
+    blades = int(dof.aperture_blades)
+    return {"camera_aperture_radius": radius, "camera_focus_distance": focus,
+            "camera_aperture_blades": blades if blades >= 3 else 0,
+            "camera_aperture_rotation": float(dof.aperture_rotation)}

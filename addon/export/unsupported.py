@@ -8,7 +8,8 @@ setting (nothing is dropped silently).
 for which Lightcuts and Cycles render the same image; only settings that
 change a Cycles render are named:
 
-- render: motion blur; depth of field of the active camera.
+- render: motion blur; depth of field of a panoramic camera (camera.py
+  exports it for perspective and orthographic cameras).
 - view layer: light groups, and Blender passes switched on that the engine
   does not produce (the passes it writes are listed in ``passes.py``);
   collections set to Holdout or Indirect Only.
@@ -107,11 +108,9 @@ def _camera_settings(scene, warnings):
     if ob is None or ob.type != 'CAMERA':
         return
     dof = ob.data.dof
-    if dof.use_dof:
-        focus = f"focus object '{dof.focus_object.name}'" if dof.focus_object else \
-            f"focus distance {dof.focus_distance:g} m"
-        warnings.append(f"Camera '{ob.name}': depth of field (f/{dof.aperture_fstop:g}, {focus}) is not "
-                        "supported: everything is rendered in focus")
+    if dof.use_dof and ob.data.type == 'PANO':
+        warnings.append(f"Camera '{ob.name}': depth of field of a panoramic camera is not supported: "
+                        "everything is rendered in focus")
 
 
 def _view_layer_settings(view_layer, produced: set, warnings):

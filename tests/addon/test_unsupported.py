@@ -93,11 +93,11 @@ def _set_motion_blur(scene):
     return ("Motion blur",)
 
 
-def _set_dof(scene):
+def _set_dof_ratio(scene):
     cam = scene.camera.data
     cam.dof.use_dof = True
-    cam.dof.aperture_fstop = 0.5
-    return ("Camera", "depth of field", "f/0.5")
+    cam.dof.aperture_ratio = 2.0
+    return ("Camera", "aperture ratio")
 
 
 def _set_panoramic(scene):
@@ -172,7 +172,7 @@ KINDS = {f.__name__[5:]: f for f in (
     _set_holdout, _set_catcher, _set_light_linking, _set_shadow_linking, _set_camera_visibility,
     _set_shadow_visibility, _set_glossy_visibility, _set_light_diffuse_visibility, _set_light_seen,
     _set_diffuse_visibility_indirect, _set_light_group, _set_view_layer_light_groups, _set_motion_blur,
-    _set_dof, _set_panoramic, _set_collection_holdout, _set_volume_material, _set_world_volume,
+    _set_dof_ratio, _set_panoramic, _set_collection_holdout, _set_volume_material, _set_world_volume,
     _set_displacement, _set_hair, _set_volume_object, _set_pass_vector, _set_shadow_catcher_pass)}
 
 
