@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.deps-stamp
 OUT := out
 
-.PHONY: venv test render render-core bench extension clean
+.PHONY: venv test render render-core bench extension check-images clean
 
 venv: $(STAMP)
 
@@ -35,6 +35,10 @@ bench: $(STAMP)
 # Installable extension zips, one per platform, into dist/.
 extension: $(STAMP)
 	$(PY) tools/build_extension.py
+
+# Hashes of small deterministic renders (unchanged by a restructuring).
+check-images: $(STAMP)
+	$(PY) tools/check_images.py
 
 clean:
 	rm -rf $(OUT) build dist
