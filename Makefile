@@ -5,7 +5,8 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.deps-stamp
 OUT := out
 
-.PHONY: venv test render render-core bench extension check-images clean
+.PHONY: venv test render render-core bench bench-extensions bench-bounds bench-indirect bench-workers \
+	bench-shafts bench-visgrid bench-lighttree bench-cycles bench-gi bench-export extension check-images clean
 
 venv: $(STAMP)
 
@@ -27,10 +28,43 @@ render: $(STAMP)
 
 # The same room through the core alone (no Blender): out/conference.exr/.png.
 render-core: $(STAMP)
-	$(PY) -m lightcuts_core.demo $(OUT)
+	$(PY) -m tools.bench.demo $(OUT)
 
-bench: $(STAMP)
-	$(PY) -m lightcuts_core.bench
+# Benchmarks (tools/bench/, scripts that print figures; each module's
+# docstring says what it measures and its options, e.g.
+# `$(PY) -m tools.bench.core --sizes 4000`). Run one at a time.
+bench: $(STAMP)                  # Lightcuts against the exact reference, N = 1,000 .. 64,000
+	$(PY) -m tools.bench.core
+
+bench-extensions: $(STAMP)       # block cuts, visibility grid, lower bounds: time and error
+	$(PY) -m tools.bench.extensions
+
+bench-bounds: $(STAMP)           # the bound evaluation's share of the cut selection
+	$(PY) -m tools.bench.bounds
+
+bench-indirect: $(STAMP)         # indirect light (VPLs) against the exact reference
+	$(PY) -m tools.bench.indirect
+
+bench-workers: $(STAMP)          # worker processes against threads and one thread
+	$(PY) -m tools.bench.workers
+
+bench-shafts: $(STAMP)           # shaft culling: BVH build and ns per shaft
+	$(PY) -m tools.bench.shafts
+
+bench-visgrid: $(STAMP)          # the visibility grid's preprocess and false-invisible rate
+	$(PY) -m tools.bench.visgrid
+
+bench-lighttree: $(STAMP)        # light-tree build time and quality against the greedy build
+	$(PY) -m tools.bench.lighttree
+
+bench-cycles: $(STAMP)           # Lightcuts against Cycles on a many-light room (bpy)
+	$(PY) -m tools.bench.cycles
+
+bench-gi: $(STAMP)               # indirect light against Cycles on the conference room (bpy)
+	$(PY) -m tools.bench.gi
+
+bench-export: $(STAMP)           # the add-on's scene export time (bpy)
+	$(PY) -m tools.bench.export
 
 # Installable extension zips, one per platform, into dist/.
 extension: $(STAMP)

@@ -1,4 +1,4 @@
-"""Build blend_scenes/conference.blend from shared/scenes/conference.
+"""Build blend_scenes/conference.blend from blend_scenes/conference/.
 
     .venv/bin/python blend_scenes/make_conference.py [--scenes DIR] [--out FILE]
 
@@ -6,7 +6,8 @@ Conference room: Anat Grynberg and Greg Ward, Lawrence Berkeley Laboratory,
 1991 (credit required: it is stored in the file as the text datablock
 "CREDITS" and the scene custom property "credits").
 
-- geometry and materials: conference.obj through Blender's OBJ importer
+- geometry and materials: conference.obj(.gz, unpacked to a temporary file)
+  through Blender's OBJ importer
   (wm.obj_import; Y up -> Z up in each object's rotation);
 - the 24 ceiling troffers of fixtures.json become RECTANGLE area lights of
   the fixture's size at its centre, facing down (-Z, the light's default),
@@ -17,26 +18,29 @@ Conference room: Anat Grynberg and Greg Ward, Lawrence Berkeley Laboratory,
   (Cycles and Lightcuts would both turn an emissive mesh into light);
 - a camera inside the room near the east end (clear of the elevator shaft
   at x > 8.84 m), looking west along the room over the table and chairs
-  towards the blackboard (the view of the seed's figure 1);
+  towards the blackboard (the view of Walter et al. 2005, figure 1);
 - render settings: 640 x 480, engine LIGHTCUTS when the add-on can be
-  registered (light budget 4,000 for the fixtures, as in the seed's
-  experiment), else the file keeps Cycles and records "LIGHTCUTS" in the
+  registered (light budget 4,000 for the fixtures, as in the
+  experiment of Walter et al. 2005), else the file keeps Cycles and records "LIGHTCUTS" in the
   scene property "lightcuts_engine"; a black world (direct light only).
 """
 
 from __future__ import annotations
 
 import argparse
+import gzip
 import json
 import math
 import os
+import shutil
 import sys
+import tempfile
 
 import bpy
 from mathutils import Vector
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-DEFAULT_SCENES = os.path.normpath(os.path.join(HERE, "..", "..", "shared", "scenes", "conference"))
+DEFAULT_SCENES = os.path.join(HERE, "conference")
 CREDITS = "Conference room: Anat Grynberg and Greg Ward, Lawrence Berkeley Laboratory, 1991"
 RADIANCE = 1.55                   # W/(sr m^2) per channel, lum_bright
 CAMERA_LOCATION = (8.70, 5.70, 1.65)
@@ -61,7 +65,17 @@ def build(scenes_dir: str, out_path: str):
     scene = bpy.context.scene
     scene.name = "Conference"
 
-    bpy.ops.wm.obj_import(filepath=os.path.join(scenes_dir, "conference.obj"))
+    obj = os.path.join(scenes_dir, "conference.obj")
+    if os.path.isfile(obj):
+        bpy.ops.wm.obj_import(filepath=obj)
+    else:                                   # the repository ships it gzipped
+        with tempfile.TemporaryDirectory() as tmp:
+            for name in ("conference.obj", "conference.mtl"):
+                src = os.path.join(scenes_dir, name + (".gz" if name.endswith(".obj") else ""))
+                opener = gzip.open if src.endswith(".gz") else open
+                with opener(src, "rb") as fi, open(os.path.join(tmp, name), "wb") as fo:
+                    shutil.copyfileobj(fi, fo)
+            bpy.ops.wm.obj_import(filepath=os.path.join(tmp, "conference.obj"))
     with open(os.path.join(scenes_dir, "fixtures.json")) as fh:
         fixtures = json.load(fh)["fixtures"]
 
@@ -149,7 +163,7 @@ def main(argv=None):
     if "--" in argv:
         argv = argv[argv.index("--") + 1:]
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scenes", default=DEFAULT_SCENES, help="the shared/scenes/conference directory")
+    ap.add_argument("--scenes", default=DEFAULT_SCENES, help="the folder of conference.obj(.gz), .mtl and fixtures.json")
     ap.add_argument("--out", default=os.path.join(HERE, "conference.blend"))
     args = ap.parse_args(argv)
     build(args.scenes, args.out)

@@ -39,8 +39,7 @@ import math
 import numpy as np
 
 from . import textures as _textures
-
-LUMINANCE = np.array([0.2126, 0.7152, 0.0722], np.float32)
+from .shading import LUMINANCE
 MAX_EXPONENT = 10000.0
 
 

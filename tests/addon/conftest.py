@@ -2,7 +2,6 @@
 registered once per session; each test builds its scene in code."""
 
 import os
-import sys
 
 import pytest
 
@@ -12,8 +11,6 @@ bpy = pytest.importorskip("bpy")
 if "LIGHTCUTS_CACHE_DIR" not in os.environ:
     import tempfile
     os.environ["LIGHTCUTS_CACHE_DIR"] = tempfile.mkdtemp(prefix="lightcuts-test-cache-")
-
-sys.path.insert(0, os.path.dirname(__file__))
 
 
 @pytest.fixture(scope="session")

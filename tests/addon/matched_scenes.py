@@ -22,8 +22,8 @@ import math
 import bpy
 from mathutils import Vector
 
-from lightcuts_addon.cycles_reference import cycles_settings as _cycles_settings
-from lightcuts_addon.cycles_reference import diffuse_material as _diffuse_material
+from tools.bench.cycles_reference import cycles_settings as _cycles_settings
+from tools.bench.cycles_reference import diffuse_material as _diffuse_material
 
 KINDS = ("point", "spot", "area", "sun", "world")
 WIDTH, HEIGHT = 64, 48

@@ -4,7 +4,6 @@ engine equal Cycles 5.0.1's for the same scene and camera, pixel by pixel
 (one sample at the pixel centre; tests/data/make_pass_refs.py)."""
 
 import os
-import sys
 
 import numpy as np
 import pytest
@@ -14,10 +13,9 @@ oiio = pytest.importorskip("OpenImageIO")
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 DATA = os.path.join(HERE, "..", "data")
-sys.path.insert(0, DATA)
 
-import pass_scenes  # noqa: E402
-from test_passes import read_multilayer_exr  # noqa: E402
+import pass_scenes
+from test_passes import read_multilayer_exr
 
 # pass -> channels
 PASSES = {"Depth": "Z", "Mist": "Z", "Position": "XYZ", "Normal": "XYZ", "Object Index": "X",

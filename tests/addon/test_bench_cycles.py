@@ -9,7 +9,7 @@ bpy = pytest.importorskip("bpy")
 
 
 def test_bench_cycles_runs_and_cycles_agrees_with_the_exact_reference(addon):
-    from lightcuts_addon import bench_cycles
+    from tools.bench import cycles as bench_cycles
     lines = []
     result = bench_cycles.run(200, 80, 60, [4, 16], threads=2, out=lines.append)
     text = "\n".join(lines)

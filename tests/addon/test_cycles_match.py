@@ -16,7 +16,6 @@ Both must reach a mean relative luminance error <= 1.5% and a global bias
 
 import importlib
 import os
-import sys
 
 import numpy as np
 import pytest
@@ -25,11 +24,9 @@ bpy = pytest.importorskip("bpy")
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 DATA = os.path.join(HERE, "..", "data")
-sys.path.insert(0, HERE)
-sys.path.insert(0, DATA)
 
-import check_units  # noqa: E402
-import matched_scenes  # noqa: E402
+import check_units
+import matched_scenes
 
 MEAN_REL_ERR = 0.015
 BIAS = 0.005

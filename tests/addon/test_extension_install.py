@@ -161,3 +161,20 @@ def test_install_enable_and_render(linux_zip, tmp_path):
     assert second["engine"] == "LIGHTCUTS"
     assert second["workers"] == "2 processes", second["reports"]
     np.testing.assert_allclose(_read(tmp_path / "second.exr"), img, rtol=1e-5, atol=1e-7)
+
+
+def test_zip_and_core_wheel_ship_no_benchmarks(linux_zip):
+    """Benchmarks, the demo and their helpers live in tools/bench/, outside
+    both packages: neither the zip nor the core wheel inside it holds them."""
+    import io
+    import zipfile
+
+    dev_only = ("bench", "demo", "objscene", "cycles_reference", "tools/")
+    with zipfile.ZipFile(linux_zip) as zf:
+        names = zf.namelist()
+        wheels = [n for n in names if n.endswith(".whl") and "lightcuts_core" in n]
+        assert len(wheels) == 1, names
+        with zipfile.ZipFile(io.BytesIO(zf.read(wheels[0]))) as wf:
+            names += wf.namelist()
+    assert any(n.endswith("lightcuts_core/render.py") for n in names)
+    assert not [n for n in names if any(d in n for d in dev_only)]

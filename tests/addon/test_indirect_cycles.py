@@ -20,7 +20,6 @@ pixels whose reference luminance exceeds 1% of the mean:
 
 import importlib
 import os
-import sys
 
 import numpy as np
 import pytest
@@ -31,12 +30,10 @@ pytest.importorskip("lightcuts_core.instant_radiosity")
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 DATA = os.path.join(HERE, "..", "data")
-sys.path.insert(0, HERE)
-sys.path.insert(0, DATA)
 
-import check_units  # noqa: E402
-import matched_scenes  # noqa: E402
-from test_passes import read_multilayer_exr  # noqa: E402
+import check_units
+import matched_scenes
+from test_passes import read_multilayer_exr
 
 REFERENCE = os.path.join(DATA, "cycles_cornell.exr")
 MEAN_REL_ERR = 0.05          # the target against Cycles with bounces

@@ -12,7 +12,6 @@ light, pixel-centre sampling). The Lightcuts engine renders the same scene
 
 import importlib
 import os
-import sys
 
 import numpy as np
 import pytest
@@ -21,10 +20,8 @@ bpy = pytest.importorskip("bpy")
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 DATA = os.path.join(HERE, "..", "data")
-sys.path.insert(0, HERE)
-sys.path.insert(0, DATA)
 
-import texture_scenes  # noqa: E402
+import texture_scenes
 
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 # (mean relative error, |bias|) per kind, issue 13's figures
@@ -42,7 +39,7 @@ def compare(img, ref):
 
 
 def reference(kind):
-    from lightcuts_addon.cycles_reference import read_rgb
+    from tools.bench.cycles_reference import read_rgb
     path = os.path.join(DATA, f"cycles_tex_{kind}.exr")
     if not os.path.exists(path):
         pytest.fail(f"{path} is missing: run tests/data/make_texture_refs.py {kind}")
@@ -65,7 +62,7 @@ def render_lightcuts(kind, tmp_path, error=0.002):
     engine = importlib.import_module(lightcuts_addon.__name__ + ".engine")
     record = engine.LAST_RENDER
     assert record.get("error") is None, record.get("error")
-    from lightcuts_addon.cycles_reference import read_rgb
+    from tools.bench.cycles_reference import read_rgb
     return read_rgb(scene.render.filepath), record
 
 

@@ -18,7 +18,6 @@ rendered by the engine through bpy.ops.render.render.
 import importlib
 import math
 import os
-import sys
 
 import numpy as np
 import pytest
@@ -27,11 +26,9 @@ bpy = pytest.importorskip("bpy")
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 DATA = os.path.join(HERE, "..", "data")
-sys.path.insert(0, HERE)
-sys.path.insert(0, DATA)
 
-import check_units  # noqa: E402
-import env_scenes  # noqa: E402
+import check_units
+import env_scenes
 
 LUM = np.array([0.2126, 0.7152, 0.0722])
 BUDGET = 4096

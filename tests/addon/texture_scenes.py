@@ -33,8 +33,8 @@ import bpy
 import numpy as np
 from mathutils import Vector
 
-from lightcuts_addon.cycles_reference import cycles_settings as _cycles_settings
-from lightcuts_addon.cycles_reference import diffuse_material
+from tools.bench.cycles_reference import cycles_settings as _cycles_settings
+from tools.bench.cycles_reference import diffuse_material
 
 KINDS = ("checker_srgb", "checker_linear", "mapping", "color_attr", "ramp", "normal_map", "bump",
          "noise", "default")

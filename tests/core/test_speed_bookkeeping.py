@@ -8,7 +8,8 @@ import io
 
 import numpy as np
 
-from lightcuts_core import bench, blockcuts, testscenes
+from lightcuts_core import blockcuts, testscenes
+from tools.bench import core as bench
 from lightcuts_core.blockcuts import _add_cut_change, _cut_sums, _ParkedBlocks, _Pool, refine_block_cuts
 from lightcuts_core.camera import generate_rays
 from lightcuts_core.raytrace import Tracer

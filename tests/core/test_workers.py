@@ -178,7 +178,7 @@ def test_the_benchmarks_count_the_workers_cpu():
     """bench's CPU / Embree CPU with worker processes counts their CPU (this
     process alone spends less than the workers' Embree time), and
     bench_workers renders the same image in all three modes."""
-    from lightcuts_core import bench, bench_workers
+    from tools.bench import core as bench, workers as bench_workers
     buf = io.StringIO()
     rows = bench.run([200], 160, 96, ref_pixels=64, error=0.02, max_cut=1000, threads=2, repeat=1, out=buf)
     assert rows[0]["stats"]["workers"] == "2 processes" and "(whole render, 2 processes)" in buf.getvalue()
@@ -263,7 +263,7 @@ def test_a_render_reports_the_cpu_its_workers_spent(scene, monkeypatch):
     assert threads.stats["worker_cpu_seconds"] == 0
     # bench_extensions' CPU column with this process's clock stopped: the
     # workers' CPU alone, more than 0
-    from lightcuts_core import bench_extensions
+    from tools.bench import extensions as bench_extensions
     monkeypatch.setattr(bench_extensions.time, "process_time", lambda: 0.0)
     buf = io.StringIO()
     bench_extensions.run(["room"], 160, 96, 64, 0.02, out=buf, modes=["block cuts"])

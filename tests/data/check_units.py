@@ -24,7 +24,7 @@ import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.normpath(os.path.join(HERE, "..", ".."))
-sys.path.insert(0, os.path.join(ROOT, "tests", "addon"))
+sys.path[:0] = [ROOT, os.path.join(ROOT, "tests", "addon")]  # (run as a script)
 
 import bpy  # noqa: E402
 from embreex import rtcore_scene as rtcs  # noqa: E402

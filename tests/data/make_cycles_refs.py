@@ -30,12 +30,12 @@ import time
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, os.path.join(HERE, "..", "addon"))
+sys.path[:0] = [os.path.join(HERE, "..", ".."), os.path.join(HERE, "..", "addon")]  # (run as a script)
 
 import bpy  # noqa: E402
 
 import matched_scenes  # noqa: E402
-from lightcuts_addon.cycles_reference import read_rgb, write_rgb  # noqa: E402
+from tools.bench.cycles_reference import read_rgb, write_rgb  # noqa: E402
 
 # 4,096 (2 x 2,048): per-pixel noise 0.67% rms, 232 s on the shared 2 cores
 CORNELL_SAMPLES = 4096

@@ -16,13 +16,13 @@ import sys
 import tempfile
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, os.path.join(HERE, "..", "addon"))
+sys.path[:0] = [os.path.join(HERE, "..", ".."), os.path.join(HERE, "..", "addon")]  # (run as a script)
 sys.path.insert(0, HERE)
 
 import bpy  # noqa: E402
 
 import texture_scenes  # noqa: E402
-from lightcuts_addon.cycles_reference import read_rgb  # noqa: E402
+from tools.bench.cycles_reference import read_rgb  # noqa: E402
 from make_cycles_refs import converge  # noqa: E402
 
 

@@ -12,10 +12,10 @@ import sys
 import bpy
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, os.path.join(HERE, "..", "addon"))
+sys.path[:0] = [os.path.join(HERE, "..", ".."), os.path.join(HERE, "..", "addon")]  # (run as a script)
 
 import matched_scenes  # noqa: E402
-from lightcuts_addon.cycles_reference import diffuse_material  # noqa: E402
+from tools.bench.cycles_reference import diffuse_material  # noqa: E402
 
 # Blender view-layer toggles of the data passes
 PASS_TOGGLES = ("use_pass_z", "use_pass_mist", "use_pass_normal", "use_pass_position", "use_pass_uv",

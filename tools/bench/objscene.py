@@ -3,8 +3,8 @@
 Credit: conference room model by Anat Grynberg and Greg Ward, Lawrence
 Berkeley Laboratory; any file built from it must carry that credit.
 
-``load_conference`` reads the triangulated OBJ + MTL from
-``shared/scenes/conference`` (parsing is vectorised: the whole file is read,
+``load_conference`` reads the triangulated OBJ (gzipped or not) + MTL from
+``blend_scenes/conference`` of this repository (parsing is vectorised: the whole file is read,
 split into lines, and the 'v' and 'f' lines are converted with numpy) and
 turns the 24 fluorescent troffers of ``fixtures.json`` into oriented lights
 with ``conversions.area_light_to_oriented``.
@@ -34,6 +34,7 @@ part when max(Ks) >= GLOSSY_MIN, scaled so that rho_d + rho_s <= 1.
 
 from __future__ import annotations
 
+import gzip
 import json
 import math
 import os
@@ -41,13 +42,13 @@ import re
 
 import numpy as np
 
-from . import conversions
-from .camera import look_at
-from .scene import Scene, SceneError, face_normals
+from lightcuts_core import conversions
+from lightcuts_core.camera import look_at
+from lightcuts_core.scene import Scene, SceneError, face_normals
 
 GLOSSY_MIN = 0.1            # minimum specular albedo kept as a glossy lobe
 FIXTURE_MATERIAL = "lum_bright"
-CREDIT = "Conference room model: Anat Grynberg and Greg Ward, Lawrence Berkeley Laboratory (1991)"
+CREDIT = "Conference room: Anat Grynberg and Greg Ward, Lawrence Berkeley Laboratory, 1991"
 
 
 # --------------------------------------------------------------------------
@@ -61,13 +62,14 @@ def _obj_to_blender(v):
 def read_obj(obj_path):
     """Parse a triangle/polygon OBJ (only 'v', 'f', 'usemtl', 'mtllib' used).
 
-    Faces may be polygons (fan-triangulated: (0, j, j+1), j = 1..k-2) and use
+    A path ending in .gz is read through gzip. Faces may be polygons (fan-triangulated: (0, j, j+1), j = 1..k-2) and use
     positive or negative (relative) indices, with or without '/vt/vn' parts.
 
     Returns (vertices (V,3) float64 in OBJ axes, triangles (T,3) int64 indices,
     triangle material names (T,) object array, mtllib file name or None).
     """
-    with open(obj_path, "r", encoding="utf-8", errors="replace") as f:
+    opener = gzip.open if os.fspath(obj_path).endswith(".gz") else open
+    with opener(obj_path, "rt", encoding="utf-8", errors="replace") as f:
         text = f.read()
     lines = np.array(text.splitlines(), dtype=object)
     first = np.array([ln[:2] for ln in lines], dtype=object)
@@ -294,20 +296,20 @@ def load_conference(obj_path, fixtures_json_path, n_lights=4000, width=640, heig
 
 
 def conference_dir() -> str:
-    """<repo>/../shared/scenes/conference (the repo is this package's parent)."""
-    repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    return os.path.normpath(os.path.join(repo, "..", "shared", "scenes", "conference"))
+    """<repo>/blend_scenes/conference (this file is <repo>/tools/bench/objscene.py)."""
+    repo = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    return os.path.join(repo, "blend_scenes", "conference")
 
 
 def conference_scene(n_lights=4000, width=640, height=480, seed=0, **kwargs) -> Scene:
     """``load_conference`` on the files in ``conference_dir()``; raises
     SceneError naming the expected folder when they are missing."""
     folder = conference_dir()
-    obj = os.path.join(folder, "conference.obj")
+    obj = os.path.join(folder, "conference.obj.gz")
     fixtures = os.path.join(folder, "fixtures.json")
     if not (os.path.isfile(obj) and os.path.isfile(fixtures)):
         raise SceneError(
-            f"conference: scene files not found: expected conference.obj and fixtures.json in "
-            f"{folder} (the shared folder must sit beside the repository)")
+            f"conference: scene files not found: expected conference.obj.gz and fixtures.json in "
+            f"{folder}")
     return load_conference(obj, fixtures, n_lights=n_lights, width=width, height=height,
                            seed=seed, **kwargs)

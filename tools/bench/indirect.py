@@ -1,7 +1,7 @@
 """Benchmark: indirect light (VPLs) against direct light only, and Lightcuts
 with VPLs against the exact many-light reference.
 
-    python -m lightcuts_core.bench_indirect [--scenes conference cornell]
+    python -m tools.bench.indirect [--scenes conference cornell]
                                             [--width 640 --height 480]
                                             [--ref-pixels 2048] [--error 0.02]
 
@@ -24,16 +24,16 @@ import time
 
 import numpy as np
 
-from . import testscenes
-from .bench import LUM, pixel_subset
-from .render import Renderer, RenderSettings
+from lightcuts_core import testscenes
+from tools.bench.core import LUM, pixel_subset
+from lightcuts_core.render import Renderer, RenderSettings
 
 SCENES = ("conference", "cornell")
 
 
 def build(name: str, width: int, height: int):
     if name == "conference":
-        from .objscene import conference_scene
+        from tools.bench.objscene import conference_scene
         return conference_scene(n_lights=4000, width=width, height=height)
     if name == "cornell":
         return testscenes.cornell_box(256, width, height)

@@ -1,6 +1,6 @@
 """Direct-light benchmark against the peer: Lightcuts and Cycles on one many-light room.
 
-    .venv/bin/python -m lightcuts_addon.bench_cycles [--lights 4000] [--width 320 --height 240]
+    .venv/bin/python -m tools.bench.cycles [--lights 4000] [--width 320 --height 240]
         [--samples 16,64,256] [--threads 2] [--visibility-grid] [--save DIR]
 
 Builds a room in Blender (8 x 6 x 3 m, a table, two cabinets and a
@@ -40,8 +40,8 @@ import time
 import bpy
 import numpy as np
 
-from .bench_gi import LUMINANCE, cycles_at_equal_error, mean_rel_err, rel_rmse, timed_engine_render
-from .cycles_reference import cycles_settings, diffuse_material, read_rgb, write_rgb
+from tools.bench.gi import LUMINANCE, cycles_at_equal_error, mean_rel_err, rel_rmse, timed_engine_render
+from tools.bench.cycles_reference import cycles_settings, diffuse_material, read_rgb, write_rgb
 
 ROOM = (8.0, 6.0, 3.0)
 
@@ -145,7 +145,7 @@ def render_cycles(scene, samples, threads, tmp):
 
 
 def run(n_lights, width, height, sweep, threads, visibility_grid=False, save=None, out=print):
-    from . import register
+    from lightcuts_addon import register
     register()
     scene = build_room(n_lights, width, height)
     out(f"bench_cycles: the room at {width} x {height}, {n_lights:,} point lights, direct light, "

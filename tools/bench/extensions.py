@@ -1,6 +1,6 @@
 """Benchmark of the seed's extensions against plain Lightcuts, in one run.
 
-    python -m lightcuts_core.bench_extensions [--width 320 --height 240]
+    python -m tools.bench.extensions [--width 320 --height 240]
                                               [--ref-pixels 3000] [--scenes conference partitions]
                                               [--repeat N] [--modes plain "visibility grid" ...]
                                               [--indirect] [--block KEY=VALUE ...]
@@ -33,9 +33,9 @@ import time
 
 import numpy as np
 
-from . import testscenes
-from .bench import LUM, pixel_subset
-from .render import Renderer, RenderSettings
+from lightcuts_core import testscenes
+from tools.bench.core import LUM, pixel_subset
+from lightcuts_core.render import Renderer, RenderSettings
 
 _OFF = dict(block_cuts=False, visibility_grid=False, lower_bounds=False)
 MODES = {
@@ -50,7 +50,7 @@ MODES = {
 
 def _scene(name, width, height):
     if name == "conference":
-        from .objscene import conference_scene
+        from tools.bench.objscene import conference_scene
         return conference_scene(n_lights=4000, width=width, height=height)
     if name == "partitions":
         return testscenes.partition_room(2000, width, height)
@@ -116,7 +116,7 @@ def run(scenes, width, height, ref_pixels, error, out=sys.stdout, repeat=1, mode
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m lightcuts_core.bench_extensions",
+    parser = argparse.ArgumentParser(prog="python -m tools.bench.extensions",
                                      description=__doc__.split("\n")[0])
     parser.add_argument("--scenes", nargs="+", default=["conference", "partitions"])
     parser.add_argument("--width", type=int, default=320)

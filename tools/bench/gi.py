@@ -1,6 +1,6 @@
 """Global-illumination benchmark: Lightcuts with indirect light against Cycles with bounces.
 
-    .venv/bin/python -m lightcuts_addon.bench_gi [--scale 50] [--samples 16,64,256]
+    .venv/bin/python -m tools.bench.gi [--scale 50] [--samples 16,64,256]
         [--ref-samples 1024] [--diffuse] [--visibility-grid] [--cache DIR] [--blend FILE] [--save DIR]
 
 On blend_scenes/conference.blend (24 area lights, Lightcuts light budget
@@ -49,13 +49,13 @@ import time
 import bpy
 import numpy as np
 
-from .cycles_reference import cycles_settings, read_rgb, write_rgb
+from tools.bench.cycles_reference import cycles_settings, read_rgb, write_rgb
+from tools.bench.objscene import CREDIT
 
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 HERE = os.path.dirname(os.path.abspath(__file__))
 DEFAULT_BLEND = os.path.normpath(os.path.join(HERE, "..", "blend_scenes", "conference.blend"))
 DEFAULT_CACHE = os.path.join(tempfile.gettempdir(), "lightcuts_bench_gi")
-CREDITS = "Conference room: Anat Grynberg and Greg Ward, Lawrence Berkeley Laboratory, 1991"
 
 
 def mean_rel_err(img, ref):
@@ -152,7 +152,7 @@ def timed_engine_render(scene):
     (RGB image, the render's stats plus time_wall and time_cpu, the engine's
     LAST_RENDER record). time_cpu: Blender's process and the worker
     processes (Cycles renders in Blender's process)."""
-    engine = importlib.import_module(__package__ + ".engine")
+    engine = importlib.import_module("lightcuts_addon.engine")
     t0, c0 = time.perf_counter(), time.process_time()
     bpy.ops.render.render(write_still=True)
     elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
@@ -211,14 +211,14 @@ def main(argv=None):
     sweep = [int(s) for s in args.samples.split(",") if s.strip()]
     if not os.path.exists(args.blend):
         parser.error(f"{args.blend} not found (pass --blend)")
-    from . import register
+    from lightcuts_addon import register
     register()
 
     w, h = (int(round(d * args.scale / 100)) for d in (640, 480))
     print(f"bench_gi: {os.path.basename(args.blend)} at {w} x {h} (--scale {args.scale}% of 640 x 480), "
           f"{args.bounces} diffuse bounces, Lightcuts {'with' if args.visibility_grid else 'without'} "
           f"the visibility grid, materials "
-          f"{'made purely diffuse (--diffuse)' if args.diffuse else 'as in the file'}. {CREDITS}.", flush=True)
+          f"{'made purely diffuse (--diffuse)' if args.diffuse else 'as in the file'}. {CREDIT}.", flush=True)
     with tempfile.TemporaryDirectory() as scratch:
         tmp = args.save or scratch
         if args.save:
@@ -279,7 +279,7 @@ def main(argv=None):
                   f"{t_eq:.1f} s / {cpu_eq:.1f} CPU s against Lightcuts' {gi['time_blender_total']:.1f} s / "
                   f"{gi['time_cpu']:.1f} CPU s: Cycles takes x{t_eq / gi['time_blender_total']:.2f} "
                   f"(CPU x{cpu_eq / gi['time_cpu']:.2f}).")
-    print(f"({CREDITS}.)")
+    print(f"({CREDIT}.)")
 
 
 if __name__ == "__main__":

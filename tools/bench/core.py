@@ -1,6 +1,6 @@
 """Benchmark: Lightcuts against the exact reference in a many-light room.
 
-    python -m lightcuts_core.bench [--sizes 1000 4000 16000 64000]
+    python -m tools.bench.core [--sizes 1000 4000 16000 64000]
                                    [--width 640 --height 480]
                                    [--ref-pixels 4096] [--error 0.02] [--repeat 1]
                                    [--threads T] [--no-block-cuts] [--no-processes]
@@ -43,8 +43,8 @@ import time
 
 import numpy as np
 
-from . import testscenes
-from .render import Renderer, RenderSettings
+from lightcuts_core import testscenes
+from lightcuts_core.render import Renderer, RenderSettings
 
 LUM = np.array([0.2126, 0.7152, 0.0722])
 
@@ -157,7 +157,7 @@ def run(sizes, width, height, ref_pixels, error, max_cut, threads, block_cuts=No
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m lightcuts_core.bench", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m tools.bench.core", description=__doc__.split("\n")[0])
     parser.add_argument("--sizes", type=int, nargs="+", default=[1000, 4000, 16000, 64000])
     parser.add_argument("--width", type=int, default=640)
     parser.add_argument("--height", type=int, default=480)

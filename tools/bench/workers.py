@@ -1,7 +1,7 @@
 """Benchmark: the same Lightcuts render in one thread, in T threads and in T
 worker processes (workers.py).
 
-    python -m lightcuts_core.bench_workers [--lights 4000] [--width 640 --height 480]
+    python -m tools.bench.workers [--lights 4000] [--width 640 --height 480]
                                            [--threads T] [--repeat 2] [--no-block-cuts]
                                            [--numpy-loops]
 
@@ -30,9 +30,9 @@ import time
 
 import numpy as np
 
-from . import testscenes
-from .raytrace import default_threads
-from .render import Renderer, RenderSettings
+from lightcuts_core import testscenes
+from lightcuts_core.raytrace import default_threads
+from lightcuts_core.render import Renderer, RenderSettings
 
 
 LOOP_ELEMENTS = (4096, 16384, 65536, 262144)
@@ -118,7 +118,7 @@ def run(n_lights, width, height, threads, repeat, block_cuts=True, out=sys.stdou
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m lightcuts_core.bench_workers",
+    parser = argparse.ArgumentParser(prog="python -m tools.bench.workers",
                                      description=__doc__.split("\n")[0])
     parser.add_argument("--lights", type=int, default=4000)
     parser.add_argument("--width", type=int, default=640)

@@ -1,6 +1,6 @@
 """Export benchmark: ~1M triangles with 1,000 instances, built with bpy.
 
-    .venv/bin/python -m lightcuts_addon.bench_export [--repeat 3]
+    .venv/bin/python -m tools.bench.export [--repeat 3]
 
 Three scenes, each ~1M triangles in the world:
 - instanced: one 1,000-triangle mesh, 1,000 linked duplicates;
@@ -98,7 +98,7 @@ def build_unique(n_objects=1000):
 
 
 def time_export(scene, repeat=3):
-    from .export.scene import export_scene
+    from lightcuts_addon.export.scene import export_scene
     depsgraph = bpy.context.evaluated_depsgraph_get()
     depsgraph.update()
     best = None
@@ -115,7 +115,7 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3)
     args = parser.parse_args(argv)
-    from . import register
+    from lightcuts_addon import register
     register()
     for name, build in (("instanced", build_instanced), ("mixed", build_mixed),
                         ("unique", build_unique)):

@@ -1,6 +1,6 @@
 """Micro-benchmark of the cut-refinement hot paths:
 
-    python -m lightcuts_core.bench_bounds [--repeat N]
+    python -m tools.bench.bounds [--repeat N]
 
 1. ``shading.eval_mg`` and ``bounds.upper_bound_mg`` (node arrays gathered
    beforehand) and the caller's ``lightcuts._error_bounds`` (gathers
@@ -22,11 +22,11 @@ import time
 
 import numpy as np
 
-from . import bounds, lightcuts, shading, testscenes
-from .camera import generate_rays
-from .lightcuts import KINDS, refine_cuts
-from .render import Renderer, shading_points
-from .timing import PhaseTimer
+from lightcuts_core import bounds, lightcuts, shading, testscenes
+from lightcuts_core.camera import generate_rays
+from lightcuts_core.lightcuts import KINDS, refine_cuts
+from lightcuts_core.render import Renderer, shading_points
+from lightcuts_core.timing import PhaseTimer
 
 
 def camera_points(renderer: Renderer, max_points: int | None = None) -> shading.ShadingPoints:

@@ -1,5 +1,5 @@
-"""``python -m lightcuts_core.demo OUTDIR``: the conference room of the seed's
-figure 1 (Anat Grynberg and Greg Ward, LBL, 1991), its 24 fixtures as 4,000
+"""``python -m tools.bench.demo OUTDIR``: the conference room of Walter et
+al. 2005, figure 1 (Anat Grynberg and Greg Ward, LBL, 1991), its 24 fixtures as 4,000
 oriented lights, rendered with Lightcuts through the core to
 OUTDIR/conference.exr (RGBA + statistics channels) and OUTDIR/conference.png."""
 
@@ -8,9 +8,9 @@ from __future__ import annotations
 import os
 import sys
 
-from .objscene import conference_scene
-from .output import write_exr, write_png
-from .render import Renderer, RenderSettings
+from tools.bench.objscene import CREDIT, conference_scene
+from lightcuts_core.output import write_exr, write_png
+from lightcuts_core.render import Renderer, RenderSettings
 
 
 def main(argv=None) -> int:
@@ -34,7 +34,7 @@ def main(argv=None) -> int:
     write_exr(exr, result)
     write_png(png, result)
     print(f"conference | {result.summary()} | {exr} {png}")
-    print("Conference room: Anat Grynberg and Greg Ward, Lawrence Berkeley Laboratory, 1991")
+    print(CREDIT)
     return 0
 
 

@@ -1,0 +1,1 @@
+"""Development tools (not shipped): benchmarks, the extension build, the image check."""
