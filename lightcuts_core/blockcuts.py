@@ -25,7 +25,7 @@ Points are processed in Morton (Z) order of their pixel coordinates, so every
 quadtree block is a contiguous run of points; per-point estimates M*G*V of a
 block's cut node live in a pool, block-contiguous, and a quadrant's slice is
 a sub-slice of its parent's. Every point's cut sum (its radiance) is kept up
-to date at each refinement, exactly in float64 (_CutSums); its luminance is
+to date at each refinement, exactly in float64 (LightForest.intensity64); its luminance is
 the running estimate that sets the thresholds.
 
 Measured (bench_extensions, 320x240, error 0.02): 4x4 blocks, coherence
@@ -44,9 +44,10 @@ import threading
 import numpy as np
 
 from .bounds import BOUND_INFLATE, BOX_MARGIN, _cone_frames, emitter_cos_ub_framed
-from . import lightcuts as _lightcuts
-from .lightcuts import (KINDS, CutResult, LightForest, _bound_tables, _error_bounds, _gather_kind, _limit_to_budget,
-                        _refine_tables)
+from . import cuts as _cuts
+from .cuts import CutResult, error_bounds, gather_mgv, limit_to_budget
+from .lightforest import LightForest
+from .lighttree import KINDS
 from .shading import luminance
 from .shadow import shadow_offset
 from .timing import PhaseTimer
@@ -272,7 +273,7 @@ def _group_errors(forest: LightForest, groups: _Groups, g, nodes, timer, visibil
     if single.any():
         # A block of one point: the point's own bound (bounds.error_bound).
         one = np.flatnonzero(single)
-        err[one] = _error_bounds(forest, groups.points, groups.start[g[one]].astype(np.int32),
+        err[one] = error_bounds(forest, groups.points, groups.start[g[one]].astype(np.int32),
                                  nodes[one], timer)
         if one.size == g.size:
             if visibility is not None:
@@ -280,7 +281,7 @@ def _group_errors(forest: LightForest, groups: _Groups, g, nodes, timer, visibil
             return err
     with timer("cut_selection"):
         inner = np.flatnonzero(~forest.leaf[nodes] & ~single)
-        node_table = _bound_tables(forest)[0]
+        node_table = forest.bound_tables[0]
         kinds = forest.kind[nodes[inner]]
         for k, kind in enumerate(KINDS):
             sel = inner[kinds == k]
@@ -437,49 +438,23 @@ class _Pool:
         return np.take(self.data, slots, axis=1)
 
 
-class _CutSums:
+def _add_cut_change(radiance, indirect, forest, pt, node, mgv_new, mgv_old=None, counts=None):
     """The running sum of every point's cut, sum over the cut of
     M*G*V * I_node (Walter 2005, eq. 2), kept up to date at every
     refinement instead of summed over the final cut: node n replaced by its
-    children s (which keeps n's M*G*V) and o adds
-        (M*G*V_o - M*G*V_n) * I_o,
-    exactly, because the intensities here (intensity64 (3,K) float64) are
-    the leaves' float32 intensities summed up the tree in float64
-    (I_n = I_s + I_o; float32 sums are not exact), and float32 M*G*V times
-    them in float64 rounds at 1e-16: no cancellation where a shadowed
-    point's cut ends far below its first estimates. (Internal nodes differ
-    from the forest's float32 intensities by at most their float32
-    rounding.) Built once per forest."""
+    children s (which keeps n's M*G*V) and o adds (M*G*V_o - M*G*V_n) * I_o,
+    exactly, because the intensities (LightForest.intensity64) are the
+    leaves' float32 intensities summed up the tree in float64, and float32
+    M*G*V times them in float64 rounds at 1e-16: no cancellation where a
+    shadowed point's cut ends far below its first estimates.
 
-    def __init__(self, forest):
-        total = forest.intensity.astype(np.float64)
-        # Bottom-up by depth (a loop over tree levels, not nodes).
-        level = np.asarray(forest.roots, np.int64)
-        levels = []
-        while level.size:
-            internal = level[forest.shared[level] >= 0]
-            levels.append(internal)
-            level = np.concatenate([forest.shared[internal], forest.other[internal]]).astype(np.int64)
-        for internal in reversed(levels):
-            total[internal] = total[forest.shared[internal]] + total[forest.other[internal]]
-        self.intensity64 = np.ascontiguousarray(total.T)  # (3,K): a column per channel
-
-
-def _cut_sums(forest) -> _CutSums:
-    cache = getattr(forest, "_cut_sums_cache", None)
-    if cache is None or cache[0] is not forest.shared:
-        cache = forest._cut_sums_cache = (forest.shared, _CutSums(forest))
-    return cache[1]
-
-
-def _add_cut_change(radiance, indirect, forest, pt, node, mgv_new, mgv_old=None, counts=None):
-    """radiance (P,3) float64 += (mgv_new (E,3) - mgv_old (3,E)) * I_node per
-    point pt (E,) (mgv_old None: 0), with _CutSums' intensities, in float64,
+    radiance (P,3) float64 += (mgv_new (E,3) - mgv_old (3,E)) * I_node per
+    point pt (E,) (mgv_old None: 0), in float64,
     the 3 channels in one pass each on (3,E) rows. node (E,) per pair, or
     with counts (R,) per entry: entry r's node for its counts[r] consecutive
     pairs (its intensities repeated, not gathered per pair). indirect (P,3)
     or None: += the part whose node is in the indirect (VPL) tree."""
-    intensity64 = _cut_sums(forest).intensity64
+    intensity64 = forest.intensity64
     n = radiance.shape[0]
 
     def per_pair(values):
@@ -571,24 +546,24 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
         # Per-point estimates of the roots (one shadow ray each).
         rep_, within = _expand(groups.start[e_g], groups.end[e_g] - groups.start[e_g])
         pt = (groups.start[e_g][rep_] + within).astype(np.int32)
-    mgv = _gather_kind(forest, scene, pts, pt, e_node[rep_], tracer, offset_scale, timer, stats_rays, n_points)
+    mgv = gather_mgv(forest, scene, pts, pt, e_node[rep_], tracer, offset_scale, timer, stats_rays, n_points)
     with timer("cut_selection"):
         base = pool.append(mgv)
         counts = groups.end[e_g] - groups.start[e_g]
         e_off = base + np.r_[0, np.cumsum(counts)[:-1]]
     with timer("shading"):
-        # Every point's cut sum (_CutSums), RGB; its luminance is the running
+        # Every point's cut sum (_add_cut_change), RGB; its luminance is the running
         # estimate that sets the thresholds. With VPLs, the indirect part too.
         radiance = np.zeros((n_points, 3))
         indirect = np.zeros((n_points, 3)) if forest.has_indirect else None
         _add_cut_change(radiance, indirect, forest, pt, np.take(e_node, rep_), mgv)
     e_err = _group_errors(forest, groups, e_g, e_node, timer, visibility)
-    # Lazy bounds (lightcuts.LAZY_FACTOR): e_lz (E,) int8 levels since the
+    # Lazy bounds (cuts.LAZY_FACTOR): e_lz (E,) int8 levels since the
     # entry's block bound was last its own (0: it is). Not below oriented
     # nodes (lightcuts: their children's cones cull what theirs do not).
     e_lz = np.zeros(e_g.size, np.int8)
-    lazy_depth, lazy_factor = _lightcuts.LAZY_DEPTH, _lightcuts.LAZY_FACTOR
-    lazy_ok = _refine_tables(forest).children[:, 6] != 0  # (the rule of refine_cuts)
+    lazy_depth, lazy_factor = _cuts.LAZY_DEPTH, _cuts.LAZY_FACTOR
+    lazy_ok = forest.refine_tables.children[:, 6] != 0  # (the rule of refine_cuts)
 
     parked = _ParkedBlocks(n_points * 256)  # (as the pool: pages are mapped at first touch)
     pulled = False
@@ -699,7 +674,7 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
         with timer("cut_selection"):
             # (only blocks that could exceed max_cut need the budget)
             if want.any() and (cut_size + in_frontier > max_cut).any():
-                want = _limit_to_budget(want, e_g, e_err, max_cut - cut_size, n_groups)
+                want = limit_to_budget(want, e_g, e_err, max_cut - cut_size, n_groups)
             # (index arrays once, then gathers: cheaper than 9 boolean masks)
             keep = np.flatnonzero(~want)
             want = np.flatnonzero(want)
@@ -723,7 +698,7 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
             pt = np.repeat(r_start - first, counts) + pair  # (intp: eval_mg's gathers take it as is)
             parent_mgv = pool.take(np.repeat(r_off - first, counts) + pair)  # (3,E)
         # The other child: one shadow ray per point of the block.
-        o_mgv = _gather_kind(forest, scene, pts, pt, other, tracer, offset_scale, timer,
+        o_mgv = gather_mgv(forest, scene, pts, pt, other, tracer, offset_scale, timer,
                              stats_rays, n_points, counts=counts)
         with timer("cut_selection"):
             base = pool.append(o_mgv)
@@ -736,7 +711,7 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
             e_node = np.stack([shared, other], axis=1).reshape(-1).astype(np.int32)
             e_off = np.stack([r_off, o_off], axis=1).reshape(-1)
             # A child's bound over the block is at most its parent's times
-            # the intensity ratio (lightcuts._parent_ratio: the parent's
+            # the intensity ratio (lightforest._parent_ratio: the parent's
             # bound holds for every light below it); only children that this
             # cannot settle are bounded exactly.
             e_err = np.repeat(r_err, 2) * np.take(forest.parent_ratio, e_node)

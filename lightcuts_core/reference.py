@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .lightcuts import KINDS, CutResult
+from .cuts import CutResult
+from .lighttree import KINDS
 from .shadow import shadow_offset, shadowed_mg
 from .timing import PhaseTimer
 

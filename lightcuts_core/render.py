@@ -13,7 +13,7 @@ import numpy as np
 
 from .camera import camera_samples, filter_weights, generate_rays, lens_sample_count, thin_lens_rays
 from .cancel import Cancelled
-from .lightcuts import LightForest
+from .lightforest import LightForest
 from .raytrace import Tracer, default_threads
 from .scene import Scene, face_normals, with_camera
 from .shading import ShadingPoints, luminance
@@ -249,7 +249,7 @@ class LightSetup:
     forest: LightForest
     vpls: object = None               # instant_radiosity.VPLs or None
     visibility: object = None         # visgrid.VisibilityGrid
-    full_visibility: object = None    # lightcuts.FullVisibility
+    full_visibility: object = None    # fullvisibility.FullVisibility
     clamped_energy: float | None = None  # measured at the first render
 
 
@@ -314,7 +314,7 @@ class Renderer:
         once (the BVH shared by every light setup)."""
         setup = setup or self._setups[None]
         if setup.full_visibility is None:
-            from .lightcuts import FullVisibility
+            from .fullvisibility import FullVisibility
             timer = PhaseTimer(self.timings)
             bvh = next((s.full_visibility.bvh for s in self._setups.values() if s.full_visibility), None)
             with timer("preprocess"):

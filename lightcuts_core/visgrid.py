@@ -953,3 +953,12 @@ def false_invisible_rate(grid: VisibilityGrid, scene, forest, tracer, n_pairs: i
     return dict(checked=int(n), false=int(false_pair.sum()), rate=float(false_pair.mean()) if n else 0.0,
                 point_rate=float(seeing.mean()) if n else 0.0, rays=int(r_pair.size),
                 clear_rays=int(clear.sum()))
+
+
+def apply_invisibility(err, grid, cell, nodes):
+    """Invisible clusters (De Bodt & Dutre 2008, sec. 3.1): a node known to be invisible from the cell of its
+    shading point (or block) gets an upper bound of 0. err (E,) is changed in
+    place; cell (E,) from VisibilityGrid.cell_of (-1: unknown)."""
+    if grid is not None and err.size:
+        err[grid.invisible(cell, nodes)] = 0
+    return err

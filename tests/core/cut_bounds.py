@@ -19,11 +19,11 @@ def assert_within_cut_bound(result, reference, label=""):
 
 def exact_and_lazy_runs(monkeypatch, renderer, settings, module, bound_function):
     """Render settings twice, with lazy bounds off (LAZY_DEPTH 0) and on
-    (lightcuts.LAZY_DEPTH), counting the (point or block, node) pairs that
+    (cuts.LAZY_DEPTH), counting the (point or block, node) pairs that
     module.<bound_function> bounds exactly (its third argument holds one
     entry per pair). Returns ({"exact": result, "lazy": result},
     [pairs bounded exactly, pairs bounded lazily])."""
-    from lightcuts_core import lightcuts
+    from lightcuts_core import cuts
     counted = []
     bounds = getattr(module, bound_function)
 
@@ -33,8 +33,8 @@ def exact_and_lazy_runs(monkeypatch, renderer, settings, module, bound_function)
 
     monkeypatch.setattr(module, bound_function, counting)
     runs = {}
-    for name, depth in (("exact", 0), ("lazy", lightcuts.LAZY_DEPTH)):
-        monkeypatch.setattr(lightcuts, "LAZY_DEPTH", depth)
+    for name, depth in (("exact", 0), ("lazy", cuts.LAZY_DEPTH)):
+        monkeypatch.setattr(cuts, "LAZY_DEPTH", depth)
         counted.append(0)
         runs[name] = renderer.render(settings)
     return runs, counted

@@ -113,7 +113,7 @@ def test_block_uses_the_grid_only_where_every_cell_says_invisible():
 
 @pytest.mark.parametrize("grid", [False, True])
 def test_lazy_bounds_in_block_cuts(monkeypatch, tmp_path, grid):
-    """Lazy bounds (lightcuts.LAZY_FACTOR, LAZY_DEPTH) in block cuts: fewer
+    """Lazy bounds (cuts.LAZY_FACTOR, LAZY_DEPTH) in block cuts: fewer
     block bounds, cuts within 1% of exact-bound refinement, every pixel
     within its cut's bound; with the grid, lazy entries are still culled
     (the cut does not grow beyond 1% either)."""

@@ -135,7 +135,7 @@ def test_cut_statistics_are_consistent():
 def test_budget_keeps_each_points_largest_errors():
     """Near max_cut only a point's `budget` largest errors are refined (the
     greedy order of Walter 2005), checked against a per-point sort."""
-    from lightcuts_core.lightcuts import _limit_to_budget
+    from lightcuts_core.cuts import limit_to_budget as _limit_to_budget
     rng = np.random.default_rng(3)
     for trial in range(60):
         n_points, n = int(rng.integers(1, 30)), int(rng.integers(1, 800))
@@ -160,7 +160,7 @@ def test_budget_keeps_each_points_largest_errors():
 
 
 def test_lazy_bounds_skip_exact_bounds_but_not_the_criterion(monkeypatch):
-    """Lazy bounds (lightcuts.LAZY_FACTOR, LAZY_DEPTH; depth 0: off) refine
+    """Lazy bounds (cuts.LAZY_FACTOR, LAZY_DEPTH; depth 0: off) refine
     children far above their threshold on the inherited bound: fewer exact
     bounds, cuts within 1% of
     the exact-bound refinement's, and every pixel's error still below its
@@ -169,7 +169,7 @@ def test_lazy_bounds_skip_exact_bounds_but_not_the_criterion(monkeypatch):
     scene = testscenes.partition_room(1000, 48, 36)
     renderer = Renderer(scene, threads=1)
     settings = RenderSettings(block_cuts=False, visibility_grid=False, threads=1)
-    runs, counted = exact_and_lazy_runs(monkeypatch, renderer, settings, lightcuts, "_error_bounds")
+    runs, counted = exact_and_lazy_runs(monkeypatch, renderer, settings, lightcuts, "error_bounds")
     assert counted[1] < 0.8 * counted[0]
     hit = runs["exact"].alpha > 0
     cut_exact, cut_lazy = runs["exact"].cut_size[hit].mean(), runs["lazy"].cut_size[hit].mean()
@@ -181,12 +181,12 @@ def test_no_lazy_bounds_below_oriented_nodes(monkeypatch):
     """Oriented lights (area samples, VPLs) keep exact bounds: a child's cone
     often culls what its parent's does not. Lazy bounds on or off give the
     same cuts in an area-light room with VPLs."""
-    from lightcuts_core import lightcuts
+    from lightcuts_core import cuts
     scene = testscenes.room_with_area_lights(500, 32, 24)
     renderer = Renderer(scene, threads=1)
     settings = RenderSettings(visibility_grid=False, indirect=True, vpl_count=2048, threads=1)
     on = renderer.render(settings)
-    monkeypatch.setattr(lightcuts, "LAZY_DEPTH", 0)
+    monkeypatch.setattr(cuts, "LAZY_DEPTH", 0)
     off = renderer.render(settings)
     np.testing.assert_array_equal(on.cut_size, off.cut_size)
     np.testing.assert_array_equal(on.radiance, off.radiance)

@@ -10,7 +10,7 @@ import numpy as np
 
 from lightcuts_core import blockcuts, testscenes
 from tools.bench import core as bench
-from lightcuts_core.blockcuts import _add_cut_change, _cut_sums, _ParkedBlocks, _Pool, refine_block_cuts
+from lightcuts_core.blockcuts import _add_cut_change, _ParkedBlocks, _Pool, refine_block_cuts
 from lightcuts_core.camera import generate_rays
 from lightcuts_core.raytrace import Tracer
 from lightcuts_core.render import Renderer, RenderSettings, shading_points
@@ -23,7 +23,7 @@ def test_cut_sum_intensities_are_exact_sums_of_the_leaves():
     their float32 intensities."""
     scene = testscenes.room_with_point_lights(300, 16, 12)
     forest = Renderer(scene, threads=1).forest
-    sums = _cut_sums(forest).intensity64  # (3, K)
+    sums = forest.intensity64  # (3, K)
     internal = np.flatnonzero(forest.shared >= 0)
     assert internal.size > 0
     np.testing.assert_array_equal(sums[:, internal],

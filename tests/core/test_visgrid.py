@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from lightcuts_core import testscenes
-from lightcuts_core.lightcuts import LightForest
+from lightcuts_core.lightforest import LightForest
 from lightcuts_core.raytrace import Tracer
 from lightcuts_core.visgrid import ForestLayout, VisibilityGrid, false_invisible_rate
 

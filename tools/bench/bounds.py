@@ -3,7 +3,7 @@
     python -m tools.bench.bounds [--repeat N]
 
 1. ``shading.eval_mg`` and ``bounds.upper_bound_mg`` (node arrays gathered
-   beforehand) and the caller's ``lightcuts._error_bounds`` (gathers
+   beforehand) and the caller's ``cuts.error_bounds`` (gathers
    included), in ns per (shading point, node) pair, per light kind, at
    R = 16k and 65k pairs: shading points of the mixed-lights room (camera
    hits, so a realistic share of glossy points), point indices sorted as in
@@ -22,9 +22,10 @@ import time
 
 import numpy as np
 
-from lightcuts_core import bounds, lightcuts, shading, testscenes
+from lightcuts_core import bounds, cuts, shading, testscenes
 from lightcuts_core.camera import generate_rays
-from lightcuts_core.lightcuts import KINDS, refine_cuts
+from lightcuts_core.lighttree import KINDS
+from lightcuts_core.lightcuts import refine_cuts
 from lightcuts_core.render import Renderer, shading_points
 from lightcuts_core.timing import PhaseTimer
 
@@ -73,11 +74,11 @@ def bench_pairs(repeat: int, sizes=(16384, 65536), seed: int = 0) -> None:
             light = forest.rep[nd]
             bmin, bmax = forest.bbox_min[nd], forest.bbox_max[nd]
             axis, cos = forest.cone_axis[nd], forest.cone_cos[nd]
-            lightcuts._error_bounds(forest, points, pt, nd, timer)   # warm the caches
+            cuts.error_bounds(forest, points, pt, nd, timer)   # warm the caches
             t_eval = best_of(lambda: shading.eval_mg(kind, points, pt, scene, light), repeat)
             t_ub = best_of(lambda: bounds.upper_bound_mg(kind, points, pt, bmin, bmax, axis, cos),
                            repeat)
-            t_err = best_of(lambda: lightcuts._error_bounds(forest, points, pt, nd, timer), repeat)
+            t_err = best_of(lambda: cuts.error_bounds(forest, points, pt, nd, timer), repeat)
             print(f"{kind:12s} {r:6d} {t_eval / r * 1e9:9.0f} {t_ub / r * 1e9:15.0f} "
                   f"{t_err / r * 1e9:14.0f}")
     renderer.close()

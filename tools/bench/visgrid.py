@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 
 from lightcuts_core import testscenes
-from lightcuts_core.lightcuts import LightForest
+from lightcuts_core.lightforest import LightForest
 from lightcuts_core.raytrace import Tracer
 from lightcuts_core.visgrid import DEFAULT_PARAMS, VisibilityGrid, false_invisible_rate
 from tools.bench import objscene

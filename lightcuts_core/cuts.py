@@ -1,0 +1,153 @@
+"""What the two cut refinements share (per-point cuts, lightcuts.py; coherent
+block cuts, blockcuts.py): the result record, the lazy-bound rule, the
+representatives' M*G*V with their shadow rays, the nodes' error bounds and
+the cut-size budget. (reference.py returns the same record.)"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from . import bounds as _bounds
+from .lighttree import KINDS
+from .shadow import shadowed_mg
+
+
+@dataclasses.dataclass
+class CutResult:
+    """Per shading point of a batch (P,): radiance (P,3) float64, cut_size,
+    shadow_rays (int32), error_bound (sum of the cut's error bounds, float64,
+    luminance), and phase timings in seconds. indirect (P,3) float64: the
+    part of radiance from the VPL tree (GROUPS "indirect"), None when the
+    lights hold no VPLs."""
+
+    radiance: np.ndarray
+    cut_size: np.ndarray
+    shadow_rays: np.ndarray
+    error_bound: np.ndarray
+    timings: dict
+    indirect: np.ndarray | None = None
+
+
+# Lazy bounds: a child whose inherited bound (its parent's bound times the
+# intensity ratio, an upper bound of its own) exceeds LAZY_FACTOR times its
+# point's threshold is refined in the next round without a bound of its own,
+# for up to LAZY_DEPTH levels below the last node bounded exactly (deeper,
+# the inherited bound has lost the geometric terms' tightening and would
+# refine nodes that meet the threshold). Exact bounds decide only for the
+# few children near the threshold: on the benchmark room (N = 4,000) 96% of
+# the children bounded exactly were refined anyway. Measured at 320x240,
+# error 0.02, N = 4,000, against LAZY_DEPTH = 0 (off): point-light room
+# exact bounds -41%, cut +0.25%, shadow rays +0.15%; partitions -37%,
+# +0.82%, +0.04%. Not below oriented nodes: a child's cone often culls
+# what its parent's does not, and lazy children were refined instead
+# (conference direct light: cut +3%; with VPLs +25%).
+LAZY_FACTOR = np.float32(2.0)
+LAZY_DEPTH = 2
+
+
+def shadowed_pairs(scene, points, pt, kinds, rep, tracer, offset_scale, timer, stats_rays, n_points,
+                    known_visible=None):
+    """M*G*V (E,3) float32 of lights rep (E,) of kinds (E,) int (or one kind
+    index for all) at points pt; one shadow ray per pair with non-zero M*G
+    (none where known_visible), counted per point into stats_rays."""
+    if np.ndim(kinds) == 0:
+        groups = [(int(kinds), None)]
+    else:
+        counts = np.bincount(kinds, minlength=len(KINDS))
+        groups = [(k, None if counts[k] == pt.size else np.flatnonzero(kinds == k))
+                  for k in range(len(KINDS)) if counts[k]]
+    if len(groups) == 1 and groups[0][1] is None:
+        mgv, traced_pt = shadowed_mg(KINDS[groups[0][0]], points, pt, rep, scene, tracer, offset_scale,
+                                     timer, known_visible)
+        with timer("cut_selection"):
+            stats_rays += np.bincount(traced_pt, minlength=n_points).astype(np.int32)
+        return mgv
+    mgv = np.zeros((pt.size, 3), np.float32)
+    for k, sel in groups:
+        kv = None if known_visible is None else np.take(known_visible, sel)
+        mgv[sel], traced_pt = shadowed_mg(KINDS[k], points, np.take(pt, sel), np.take(rep, sel), scene,
+                                          tracer, offset_scale, timer, kv)
+        with timer("cut_selection"):
+            stats_rays += np.bincount(traced_pt, minlength=n_points).astype(np.int32)
+    return mgv
+
+
+def gather_mgv(forest, scene, points, pt, nodes, tracer, offset_scale, timer, stats_rays, n_points,
+                 known_visible=None, counts=None):
+    """M*G*V (E,3) float32 of the representatives of `nodes` at points `pt`;
+    one shadow ray per pair with non-zero M*G (none where known_visible),
+    counted per point into stats_rays. counts (R,) or None: nodes (R,) are
+    per entry, entry r's node for its counts[r] consecutive pairs (looked
+    up once per entry, then repeated)."""
+    if pt.size == 0:
+        return np.zeros((0, 3), np.float32)
+    with timer("cut_selection"):
+        single = forest.refine_tables.single_kind
+        kinds = single if single is not None else np.take(forest.kind, nodes)
+        rep = np.take(forest.rep, nodes)
+        if counts is not None and counts.size != pt.size:  # (all 1: already per pair)
+            rep = np.repeat(rep, counts)
+            if single is None:
+                kinds = np.repeat(kinds, counts)
+    return shadowed_pairs(scene, points, pt, kinds, rep, tracer, offset_scale,
+                          timer, stats_rays, n_points, known_visible)
+
+
+def _bound_codes(forest):
+    """(code, kind, min_d2, diffuse_only) of the node codes that need bounds
+    (error_bounds); VPLs: clamped G, the diffuse lobe only (shading.eval_mg)."""
+    return [(k, kind, 0.0, False) for k, kind in enumerate(KINDS)] + [
+        (len(KINDS) + 1, "oriented", forest.vpl_min_d2, True)]
+
+
+def error_bounds(forest, points, pt, nodes, timer):
+    """Luminance error bound (E,) float32 of each (point, node); 0 at leaves."""
+    with timer("cut_selection"):
+        table, code = forest.bound_tables
+        codes = np.take(code, nodes)
+        counts = np.bincount(codes, minlength=len(KINDS) + 2)
+        err = None
+        for k, kind, min_d2, diffuse in _bound_codes(forest):
+            if counts[k] == 0:
+                continue
+            if counts[k] == nodes.size:
+                return _bounds.error_bound(kind, points, pt, table, nodes, min_d2, diffuse)
+            if err is None:
+                err = np.zeros(pt.size, np.float32)
+            sel = np.flatnonzero(codes == k)
+            err[sel] = _bounds.error_bound(kind, points, np.take(pt, sel), table, np.take(nodes, sel),
+                                           min_d2, diffuse)
+        return err if err is not None else np.zeros(pt.size, np.float32)
+
+
+def limit_to_budget(want, f_pt, f_err, budget, n_points):
+    """Where a point wants more refinements than its budget allows, keep only
+    its `budget` largest errors (the greedy order of Walter 2005).
+    f_pt (E,) sorted; f_err (E,) float32 >= 0 (or inf)."""
+    # Only points whose frontier could exceed the budget are counted.
+    maybe = np.bincount(f_pt, minlength=n_points) > budget
+    cand = np.flatnonzero(want & np.take(maybe, f_pt))
+    if cand.size == 0:
+        return want
+    over = np.bincount(np.take(f_pt, cand), minlength=n_points) > budget
+    sel = cand[np.take(over, np.take(f_pt, cand))]
+    if sel.size == 0:
+        return want
+    # Sort the over-budget candidates by (point, -error) with one stable sort
+    # of an int64 key: point in the high word, and in the low word the
+    # error's float32 bits reversed (non-negative floats order as their
+    # bits), so equal keys are equal (point, error) pairs; keep rank < budget.
+    p = np.take(f_pt, sel)
+    bits = np.take(f_err, sel).view(np.int32).astype(np.int64)
+    key = (p.astype(np.int64) << 32) | (np.int64(0x7FFFFFFF) - bits)
+    order = np.argsort(key, kind="stable")
+    sel, p = sel[order], p[order]
+    run_start = np.flatnonzero(np.r_[True, p[1:] != p[:-1]])
+    run_len = np.diff(np.r_[run_start, p.size])
+    rank = np.arange(p.size) - np.repeat(run_start, run_len)
+    drop = sel[rank >= budget[p]]
+    want = want.copy()
+    want[drop] = False
+    return want

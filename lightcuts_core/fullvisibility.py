@@ -1,0 +1,150 @@
+"""Lower bounds through full visibility (De Bodt & Dutre 2008, sec. 3.1,
+second problem): a node whose shaft to a shading point holds no geometry
+is fully visible, so its error is (upper - lower) bound and its
+descendants need no shadow rays. The shafts come from shaft.py (Haines &
+Wallace 1991), the lower bounds of M*G from lowerbounds.py."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .lighttree import KINDS
+from .shading import luminance
+
+
+class FullVisibility:
+    """Lower bounds for nodes proven fully visible (De Bodt & Dutre 2008,
+    sec. 3.1, second problem): when the shaft between a shading point and a node's box holds
+    no geometry (Haines & Wallace 1991, shaft.shafts_empty), every light of
+    the node is visible, the node's contribution is at least its lower bound
+    (lowerbounds.lower_bound_mg) and its error at most (upper - lower) bound;
+    its descendants are then visible too and need no shadow ray.
+
+    Shafts start where shadow rays start (x + geo_normal * offset). A shadow
+    ray leaves that apex along the direction from x to the light and stops
+    2 offsets short, so it ends within one offset of the segment from the
+    apex to the light: the node boxes are widened by 1.5 offsets, and an
+    empty shaft then contains every shadow ray to the node's lights. Directional nodes are never proven (their
+    shaft is unbounded).
+
+    One shaft per group of points (amortised): the shading points of a batch
+    are grouped by a world-space grid of about group_pixels x group_pixels
+    pixel footprints (the footprint: the median distance between
+    consecutive points of the batch, neighbouring pixels of a tile row) and
+    by the dominant axis and side of their geometric normal. A shaft from
+    the box of a group's apexes to the node's box (shaft.shafts_empty with
+    a box apex: the hull of both boxes) that is empty proves the node
+    visible from every point of the group; its answer is kept for the batch
+    per (group, node), so later points and rounds of the group reuse it.
+    Pairs whose group shaft is not empty get their own point shaft when
+    point_fallback is set. group_pixels = 0: one shaft per point."""
+
+    def __init__(self, scene, forest, offset_scale: float, bvh=None,
+                 group_pixels: int = 0, point_fallback: bool = True):
+        from .lowerbounds import node_spot_free
+        from .shaft import TriangleBVH
+        self.bvh = bvh if bvh is not None else TriangleBVH(scene.tri_vertices)
+        self.offset = np.float32(offset_scale)
+        spot_free = np.zeros(forest.rep.shape[0], bool)
+        if forest.omni_tree is not None:
+            k = forest.omni_tree.node_rep.shape[0]
+            spot_free[:k] = node_spot_free(forest.omni_tree, scene.omni_spot_cos_half)
+        self.spot_free = spot_free
+        self.group_pixels = int(group_pixels)
+        self.point_fallback = bool(point_fallback)
+        self.shafts_tested = 0
+        self.shafts_empty = 0
+
+    def lower_errors(self, forest, points, pt, nodes):
+        """Luminance lower bound (E,) of each (point, node)'s contribution,
+        all lights assumed visible; 0 for directional nodes."""
+        from .lowerbounds import lower_bound_mg
+        out = np.zeros(pt.size, np.float32)
+        kinds = np.take(forest.kind, nodes)
+        if forest.has_indirect:
+            # VPL nodes keep 0: the clamped G has no lower bound here
+            kinds = np.where(np.take(forest.group, nodes) == 1, -1, kinds)
+        for k, kind in enumerate(KINDS[:2]):  # omni, oriented
+            sel = np.flatnonzero(kinds == k)
+            if sel.size == 0:
+                continue
+            nd = np.take(nodes, sel)
+            lb = lower_bound_mg(kind, points, np.take(pt, sel), np.take(forest.bbox_min, nd, axis=0),
+                                np.take(forest.bbox_max, nd, axis=0), np.take(forest.cone_axis, nd, axis=0),
+                                np.take(forest.cone_cos, nd), spot_free=np.take(self.spot_free, nd))
+            out[sel] = luminance(lb * np.take(forest.intensity, nd, axis=0))
+        return out
+
+    def _batch(self, points):
+        """Per batch (kept on the ShadingPoints, so each thread's batch has
+        its own): apexes (P,3), group (P,) of each point, the groups' apex
+        boxes lo, hi (G,3), and the proofs so far: sorted keys
+        group * K + node and their answers."""
+        state = getattr(points, "_shaft_groups", None)
+        if state is not None:
+            return state
+        apex = points.geo_normal * self.offset + points.position
+        n = apex.shape[0]
+        size = 0.0
+        if self.group_pixels > 0 and n > 1:
+            step = np.linalg.norm(np.diff(apex.astype(np.float64), axis=0), axis=1)
+            size = float(np.median(step)) * self.group_pixels
+        if size > 0:
+            cell = np.floor(apex / size).astype(np.int64)
+            gn = points.geo_normal
+            axis = np.abs(gn).argmax(axis=1)
+            side = np.take_along_axis(gn, axis[:, None], axis=1)[:, 0] > 0
+            key = np.concatenate([cell, (2 * axis + side)[:, None]], axis=1)
+            _, group = np.unique(key, axis=0, return_inverse=True)
+            group = group.reshape(-1).astype(np.int64)
+        else:
+            group = np.arange(n, dtype=np.int64)
+        n_groups = int(group.max()) + 1 if n else 0
+        order = np.argsort(group, kind="stable")
+        starts = np.flatnonzero(np.r_[True, np.diff(group[order]) != 0])
+        lo = np.minimum.reduceat(apex[order], starts, axis=0) if n else np.zeros((0, 3), np.float32)
+        hi = np.maximum.reduceat(apex[order], starts, axis=0) if n else np.zeros((0, 3), np.float32)
+        state = dict(apex=apex, group=group, n_groups=n_groups, lo=lo, hi=hi,
+                     size=np.bincount(group, minlength=n_groups),
+                     keys=np.zeros(0, np.int64), vals=np.zeros(0, bool))
+        points._shaft_groups = state
+        return state
+
+    def _shafts(self, forest, apex_lo, apex_hi, nodes):
+        from .shaft import shafts_empty
+        pad = np.float32(1.5) * self.offset
+        empty = shafts_empty(self.bvh, apex_lo, np.take(forest.bbox_min, nodes, axis=0) - pad,
+                             np.take(forest.bbox_max, nodes, axis=0) + pad, apex_max=apex_hi)
+        self.shafts_tested += int(nodes.size)
+        self.shafts_empty += int(empty.sum())
+        return empty
+
+    def prove(self, forest, points, pt, nodes):
+        """(E,) bool: every shadow ray from point pt to a light of its node
+        lies in an empty shaft (of the point's group, or of the point)."""
+        st = self._batch(points)
+        n_nodes = np.int64(forest.rep.shape[0])
+        key = np.take(st["group"], pt) * n_nodes + nodes
+        ukey, inv = np.unique(key, return_inverse=True)
+        pos = np.searchsorted(st["keys"], ukey)
+        found = pos < st["keys"].size
+        found[found] = st["keys"][pos[found]] == ukey[found]
+        answer = np.zeros(ukey.size, bool)
+        answer[found] = st["vals"][pos[found]]
+        new = np.flatnonzero(~found)
+        if new.size:
+            g, nd = np.divmod(ukey[new], n_nodes)
+            answer[new] = self._shafts(forest, np.take(st["lo"], g, axis=0), np.take(st["hi"], g, axis=0), nd)
+            keys = np.concatenate([st["keys"], ukey[new]])
+            vals = np.concatenate([st["vals"], answer[new]])
+            order = np.argsort(keys, kind="stable")
+            st["keys"], st["vals"] = keys[order], vals[order]
+        empty = answer[inv.reshape(-1)]
+        if self.point_fallback:
+            # the group's shaft is not empty: the point's own (a point
+            # alone in its group has had it already)
+            redo = np.flatnonzero(~empty & (np.take(st["size"], np.take(st["group"], pt)) > 1))
+            if redo.size:
+                a = np.take(st["apex"], np.take(pt, redo), axis=0)
+                empty[redo] = self._shafts(forest, a, a, np.take(nodes, redo))
+        return empty

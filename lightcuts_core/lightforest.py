@@ -1,0 +1,213 @@
+"""The light forest: a scene's light trees (lighttree.py) concatenated into
+one node space, with the per-node tables the cut refinements read.
+
+Up to four trees: omni, oriented (the scene's own), directional and, when
+the scene holds VPLs, a second oriented tree over them (GROUPS "indirect").
+Every internal node has the child that keeps its representative light
+(``shared``, whose visibility it reuses: Walter et al. 2005, sec. 4.1) and
+the other one (``other``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+
+from . import bounds as _bounds
+from .lighttree import KINDS, build_light_tree
+from .shading import LUMINANCE
+
+GROUPS = ("direct", "indirect")
+
+
+@dataclasses.dataclass
+class LightForest:
+    """The three light trees concatenated into one node space of K nodes.
+
+    Node arrays (K, ...): bbox_min/max (K,3), cone_axis (K,3), cone_cos (K,),
+    intensity (K,3) float32, rep (K,) int32 light index within the node's kind,
+    kind (K,) int8 index into KINDS, shared (K,) / other (K,) int32 global ids
+    of the child that keeps the node's representative and of the other child
+    (-1 at leaves), leaf (K,) bool. roots: global ids of the trees' roots."""
+
+    bbox_min: np.ndarray
+    bbox_max: np.ndarray
+    cone_axis: np.ndarray
+    cone_cos: np.ndarray
+    intensity: np.ndarray
+    rep: np.ndarray
+    kind: np.ndarray
+    shared: np.ndarray
+    other: np.ndarray
+    leaf: np.ndarray
+    roots: np.ndarray
+    n_lights: int
+    build_seconds: float = 0.0
+    omni_tree: object = None  # the omni LightTree (its node ids are forest ids 0..K_omni-1)
+    # (K,) float32 max over channels of I_node / I_parent (0 at roots): a
+    # child's error bound is at most its parent's times this ratio.
+    parent_ratio: np.ndarray | None = None
+    # (K,) int8 GROUPS index: 0 direct light, 1 indirect (the VPL tree, an
+    # oriented tree over the scene's last n_vpl oriented lights).
+    group: np.ndarray | None = None
+    # d_min^2 of the VPLs' clamped G (0: none): bounds the VPL nodes' G.
+    vpl_min_d2: float = 0.0
+    # Tables derived from the node arrays, each built on first use (the
+    # arrays are never changed after build): see refine_tables,
+    # bound_tables, intensity64.
+    _refine_tables: "RefineTables | None" = dataclasses.field(default=None, init=False, repr=False,
+                                                              compare=False)
+    _bound_tables: tuple | None = dataclasses.field(default=None, init=False, repr=False, compare=False)
+    _intensity64: np.ndarray | None = dataclasses.field(default=None, init=False, repr=False, compare=False)
+
+    @classmethod
+    def build(cls, scene, seed: int = 0) -> "LightForest":
+        t0 = time.perf_counter()
+        diag = max(scene.diagonal(), 1e-6)
+        v0 = scene.vpl_start  # oriented lights [v0, N) are VPLs: their own tree
+        sources = [  # (kind index, group, light index offset, position, intensity, normal)
+            (0, 0, 0, scene.omni_position, scene.omni_intensity, None),
+            (1, 0, 0, scene.oriented_position[:v0], scene.oriented_intensity[:v0],
+             scene.oriented_normal[:v0]),
+            (2, 0, 0, scene.directional_direction, scene.directional_irradiance, None),
+            (1, 1, v0, scene.oriented_position[v0:], scene.oriented_intensity[v0:],
+             scene.oriented_normal[v0:]),
+        ]
+        parts, offset, roots, omni_tree = [], 0, [], None
+        for k, group, light_offset, position, intensity, normal in sources:
+            kind = KINDS[k]
+            if position.shape[0] == 0:
+                continue
+            tree = build_light_tree(kind, position, intensity, normal=normal, seed=seed + k + 3 * group,
+                                    scene_diagonal=diag)
+            if kind == "omni":
+                omni_tree = tree
+            n_nodes = tree.node_rep.shape[0]
+            left, right = tree.node_left, tree.node_right
+            internal = left >= 0
+            left_shares = np.zeros(n_nodes, bool)
+            left_shares[internal] = tree.node_rep[left[internal]] == tree.node_rep[internal]
+            shared = np.where(internal, np.where(left_shares, left, right), -1)
+            other = np.where(internal, np.where(left_shares, right, left), -1)
+            parts.append(dict(
+                bbox_min=tree.node_bbox_min, bbox_max=tree.node_bbox_max,
+                cone_axis=tree.node_cone_axis, cone_cos=tree.node_cone_cos,
+                intensity=tree.node_intensity, rep=tree.node_rep + light_offset,
+                kind=np.full(n_nodes, k, np.int8), group=np.full(n_nodes, group, np.int8),
+                shared=np.where(shared >= 0, shared + offset, -1),
+                other=np.where(other >= 0, other + offset, -1),
+                leaf=~internal))
+            roots.append(offset)  # root = node 0 of each tree
+            offset += n_nodes
+        if not parts:
+            raise ValueError("the scene has no lights")
+        cat = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
+        for key in ("bbox_min", "bbox_max", "cone_axis", "cone_cos", "intensity"):
+            cat[key] = np.ascontiguousarray(cat[key], np.float32)
+        for key in ("rep", "shared", "other"):
+            cat[key] = cat[key].astype(np.int32)
+        cat["parent_ratio"] = _parent_ratio(cat["intensity"], cat["shared"], cat["other"])
+        vpl_min_d2 = float(scene.vpl_clamp) ** 2 if scene.n_vpl else 0.0
+        return cls(roots=np.asarray(roots, np.int32), n_lights=scene.n_lights,
+                   build_seconds=time.perf_counter() - t0, omni_tree=omni_tree,
+                   vpl_min_d2=vpl_min_d2, **cat)
+
+    @property
+    def has_indirect(self) -> bool:
+        return self.group is not None and bool((self.group == 1).any())
+
+    @property
+    def refine_tables(self) -> "RefineTables":
+        """The refinements' per-node rows (RefineTables)."""
+        if self._refine_tables is None:
+            self._refine_tables = RefineTables(self)
+        return self._refine_tables
+
+    @property
+    def bound_tables(self) -> tuple:
+        """(bounds.NodeTable, code (K,) intp): the node arrays packed for
+        bounds.error_bound, and per node the kind index, len(KINDS) at
+        leaves, len(KINDS) + 1 for the VPL tree's internal nodes (oriented,
+        G clamped)."""
+        if self._bound_tables is None:
+            table = _bounds.NodeTable(self.bbox_min, self.bbox_max, self.intensity, self.cone_axis,
+                                      self.cone_cos)
+            code = np.where(self.leaf, len(KINDS), self.kind).astype(np.intp)
+            if self.group is not None:
+                code[(self.group == 1) & ~self.leaf] = len(KINDS) + 1
+            self._bound_tables = (table, code)
+        return self._bound_tables
+
+    @property
+    def intensity64(self) -> np.ndarray:
+        """(3,K) float64, a row per channel: every node's intensity as the
+        exact float64 sum of its leaves' float32 intensities (I_n = I_s +
+        I_o exactly; the float32 node intensities differ by at most their
+        rounding). The block cuts' running sums use it (blockcuts)."""
+        if self._intensity64 is None:
+            total = self.intensity.astype(np.float64)
+            # Bottom-up by depth (a loop over tree levels, not nodes).
+            level = np.asarray(self.roots, np.int64)
+            levels = []
+            while level.size:
+                internal = level[self.shared[level] >= 0]
+                levels.append(internal)
+                level = np.concatenate([self.shared[internal], self.other[internal]]).astype(np.int64)
+            for internal in reversed(levels):
+                total[internal] = total[self.shared[internal]] + total[self.other[internal]]
+            self._intensity64 = np.ascontiguousarray(total.T)
+        return self._intensity64
+
+
+def _parent_ratio(intensity, shared, other):
+    """(K,) max_c I_child,c / I_parent,c for every node (0 at the roots).
+
+    The upper bound of M*G over a parent's box holds for every light of its
+    children (Walter et al. 2005, sec. 4.1: bounds only shrink down the tree),
+    so err_child = lum(ub_child * I_child) <= lum(ub_parent * I_child)
+    <= err_parent * max_c (I_child,c / I_parent,c)."""
+    ratio = np.zeros(intensity.shape[0], np.float32)
+    parents = np.flatnonzero(shared >= 0)
+    for children in (shared[parents], other[parents]):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = np.where(intensity[parents] > 0, intensity[children] / intensity[parents], 0)
+        # float32 safety: a little above the exact ratio.
+        ratio[children] = r.max(axis=1) * np.float32(1 + 1e-6)
+    return ratio
+
+
+class RefineTables:
+    """Per-node tables of a forest for the refinement (built once per forest).
+
+    children (K, 8) int32 rows (32 bytes: one gather per refined node):
+    shared child, other child, their bound ratios (float32 bits; 0 at a
+    leaf child, whose error is 0), the other child's representative and
+    kind, and 1 where the children may take lazy bounds.
+    ilum (K, 4) float32: intensity * LUMINANCE (and 0), so that a node's luminance
+    contribution is a 4-wide gather and a dot product.
+    single_kind: the kind index when the forest has one light kind, else None."""
+
+    def __init__(self, forest):
+        k = forest.rep.shape[0]
+        children = np.zeros((k, 8), np.int32)
+        internal = np.flatnonzero(forest.shared >= 0)
+        sh, ot = forest.shared[internal], forest.other[internal]
+        children[internal, 0] = sh
+        children[internal, 1] = ot
+        ratio = np.where(forest.leaf, np.float32(0), forest.parent_ratio).astype(np.float32)
+        cf = children.view(np.float32)
+        cf[internal, 2] = ratio[sh]
+        cf[internal, 3] = ratio[ot]
+        children[internal, 4] = forest.rep[ot]
+        children[internal, 5] = forest.kind[ot]
+        # lazy bounds below the node (cuts.LAZY_FACTOR): not under oriented
+        # nodes, whose children's cones often cull what the parent's does not
+        children[internal, 6] = forest.kind[internal] != KINDS.index("oriented")
+        self.children = children
+        ilum = np.zeros((k, 4), np.float32)
+        ilum[:, :3] = forest.intensity * LUMINANCE
+        self.ilum = ilum
+        present = np.unique(forest.kind)
+        self.single_kind = int(present[0]) if present.size == 1 else None
