@@ -47,7 +47,7 @@ from .bounds import BOUND_INFLATE, BOX_MARGIN, _cone_frames, emitter_cos_ub_fram
 from . import cuts as _cuts
 from .cuts import CutResult, error_bounds, gather_mgv, limit_to_budget
 from .lightforest import LightForest
-from .lighttree import KINDS
+from .scene import LIGHT_KINDS
 from .shading import luminance
 from .shadow import shadow_offset
 from .timing import PhaseTimer
@@ -283,7 +283,7 @@ def _group_errors(forest: LightForest, groups: _Groups, g, nodes, timer, visibil
         inner = np.flatnonzero(~forest.leaf[nodes] & ~single)
         node_table = forest.bound_tables[0]
         kinds = forest.kind[nodes[inner]]
-        for k, kind in enumerate(KINDS):
+        for k, kind in enumerate(LIGHT_KINDS):
             sel = inner[kinds == k]
             if sel.size == 0:
                 continue

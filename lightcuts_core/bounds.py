@@ -57,6 +57,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .scene import LIGHT_KINDS
 from .shading import INV_2PI, INV_PI, LUMINANCE, ShadingPoints, orthonormal_basis, powf, scale_rows
 
 # float32 safety factors (see the module docstring)
@@ -360,7 +361,7 @@ def upper_bound_mg(kind: str, points: ShadingPoints, point_idx, bbox_min, bbox_m
     ``luminance(bound * node_intensity)`` (``error_bound`` computes it
     directly from a NodeTable).
     """
-    if kind not in ("omni", "oriented", "directional"):
+    if kind not in LIGHT_KINDS:
         raise ValueError(f"upper_bound_mg: unknown light kind {kind!r}")
     bbox_min = np.asarray(bbox_min, np.float32)
     bbox_max = np.asarray(bbox_max, np.float32)
@@ -477,7 +478,7 @@ def error_bound(kind: str, points: ShadingPoints, point_idx, table: NodeTable, n
 
     point_idx, node_idx (R,) int. min_d2: as in upper_bound_mg (clamped VPLs).
     diffuse_only: the lights light the diffuse lobe only (VPLs, eval_mg)."""
-    if kind not in ("omni", "oriented", "directional"):
+    if kind not in LIGHT_KINDS:
         raise ValueError(f"error_bound: unknown light kind {kind!r}")
     point_idx = np.asarray(point_idx)
     node_idx = np.asarray(node_idx)

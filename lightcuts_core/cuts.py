@@ -10,7 +10,8 @@ import dataclasses
 import numpy as np
 
 from . import bounds as _bounds
-from .lighttree import KINDS
+from .lightforest import CODE_VPL
+from .scene import LIGHT_KINDS
 from .shadow import shadowed_mg
 
 
@@ -55,11 +56,11 @@ def shadowed_pairs(scene, points, pt, kinds, rep, tracer, offset_scale, timer, s
     if np.ndim(kinds) == 0:
         groups = [(int(kinds), None)]
     else:
-        counts = np.bincount(kinds, minlength=len(KINDS))
+        counts = np.bincount(kinds, minlength=len(LIGHT_KINDS))
         groups = [(k, None if counts[k] == pt.size else np.flatnonzero(kinds == k))
-                  for k in range(len(KINDS)) if counts[k]]
+                  for k in range(len(LIGHT_KINDS)) if counts[k]]
     if len(groups) == 1 and groups[0][1] is None:
-        mgv, traced_pt = shadowed_mg(KINDS[groups[0][0]], points, pt, rep, scene, tracer, offset_scale,
+        mgv, traced_pt = shadowed_mg(LIGHT_KINDS[groups[0][0]], points, pt, rep, scene, tracer, offset_scale,
                                      timer, known_visible)
         with timer("cut_selection"):
             stats_rays += np.bincount(traced_pt, minlength=n_points).astype(np.int32)
@@ -67,7 +68,7 @@ def shadowed_pairs(scene, points, pt, kinds, rep, tracer, offset_scale, timer, s
     mgv = np.zeros((pt.size, 3), np.float32)
     for k, sel in groups:
         kv = None if known_visible is None else np.take(known_visible, sel)
-        mgv[sel], traced_pt = shadowed_mg(KINDS[k], points, np.take(pt, sel), np.take(rep, sel), scene,
+        mgv[sel], traced_pt = shadowed_mg(LIGHT_KINDS[k], points, np.take(pt, sel), np.take(rep, sel), scene,
                                           tracer, offset_scale, timer, kv)
         with timer("cut_selection"):
             stats_rays += np.bincount(traced_pt, minlength=n_points).astype(np.int32)
@@ -98,8 +99,8 @@ def gather_mgv(forest, scene, points, pt, nodes, tracer, offset_scale, timer, st
 def _bound_codes(forest):
     """(code, kind, min_d2, diffuse_only) of the node codes that need bounds
     (error_bounds); VPLs: clamped G, the diffuse lobe only (shading.eval_mg)."""
-    return [(k, kind, 0.0, False) for k, kind in enumerate(KINDS)] + [
-        (len(KINDS) + 1, "oriented", forest.vpl_min_d2, True)]
+    return [(k, kind, 0.0, False) for k, kind in enumerate(LIGHT_KINDS)] + [
+        (CODE_VPL, "oriented", forest.vpl_min_d2, True)]
 
 
 def error_bounds(forest, points, pt, nodes, timer):
@@ -107,7 +108,7 @@ def error_bounds(forest, points, pt, nodes, timer):
     with timer("cut_selection"):
         table, code = forest.bound_tables
         codes = np.take(code, nodes)
-        counts = np.bincount(codes, minlength=len(KINDS) + 2)
+        counts = np.bincount(codes, minlength=CODE_VPL + 1)
         err = None
         for k, kind, min_d2, diffuse in _bound_codes(forest):
             if counts[k] == 0:

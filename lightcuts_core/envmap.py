@@ -48,8 +48,8 @@ import math
 import numpy as np
 
 from .conversions import stratified_square
+from .shading import LUMINANCE64
 
-LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 
 
 def _f32(a):
@@ -143,7 +143,7 @@ def envmap_to_directional(image, n_samples, seed=0, rotation=None, strength=1.0)
         return _empty()
     h, w = img.shape[:2]
     omega_row = pixel_solid_angles(h, w)                       # (H,)
-    power = (img @ LUMINANCE) * omega_row[:, None]             # (H, W) lum(L) * Omega
+    power = (img @ LUMINANCE64) * omega_row[:, None]             # (H, W) lum(L) * Omega
     flat_cdf = np.cumsum(power.ravel())                        # row-major CDF, float64
     total = float(flat_cdf[-1])
     if not (total > 0) or not math.isfinite(total):

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .lighttree import KINDS
+from .scene import LIGHT_KINDS
 from .shading import luminance
 
 
@@ -64,7 +64,7 @@ class FullVisibility:
         if forest.has_indirect:
             # VPL nodes keep 0: the clamped G has no lower bound here
             kinds = np.where(np.take(forest.group, nodes) == 1, -1, kinds)
-        for k, kind in enumerate(KINDS[:2]):  # omni, oriented
+        for k, kind in enumerate(LIGHT_KINDS[:2]):  # omni, oriented
             sel = np.flatnonzero(kinds == k)
             if sel.size == 0:
                 continue

@@ -92,7 +92,7 @@ import numpy as np
 
 from .cancel import check as check_cancel
 from .conversions import concentric_disk
-from .scene import face_normals
+from .scene import LIGHT_KINDS, face_normals
 from .shading import LUMINANCE, orthonormal_basis
 from .shadow import shadow_offset
 from .surface import SurfaceHit, evaluate_surface
@@ -254,7 +254,7 @@ def _emit(scene, n: int, rng: np.random.Generator, offset: float):
     the lights' power). Returns origin (n,3), direction (n,3) unit, power
     (n,3) all float64, and particle counts per group."""
     powers = light_powers(scene)
-    kinds = ("omni", "oriented", "directional")
+    kinds = LIGHT_KINDS
     phi = np.concatenate([powers[k] for k in kinds])                  # (L,3)
     group = np.repeat(np.arange(3), [powers[k].shape[0] for k in kinds])
     weight = phi @ _LUM64                                            # lum(Phi_l)

@@ -16,10 +16,15 @@ import time
 import numpy as np
 
 from . import bounds as _bounds
-from .lighttree import KINDS, build_light_tree
+from .lighttree import build_light_tree
+from .scene import LIGHT_KINDS
 from .shading import LUMINANCE
 
 GROUPS = ("direct", "indirect")
+# Bound codes (LightForest.bound_tables) beyond the kinds' indices: a leaf
+# (error 0) and an internal node of the VPL tree (oriented, G clamped).
+CODE_LEAF = len(LIGHT_KINDS)
+CODE_VPL = len(LIGHT_KINDS) + 1
 
 
 @dataclasses.dataclass
@@ -28,7 +33,7 @@ class LightForest:
 
     Node arrays (K, ...): bbox_min/max (K,3), cone_axis (K,3), cone_cos (K,),
     intensity (K,3) float32, rep (K,) int32 light index within the node's kind,
-    kind (K,) int8 index into KINDS, shared (K,) / other (K,) int32 global ids
+    kind (K,) int8 index into LIGHT_KINDS, shared (K,) / other (K,) int32 global ids
     of the child that keeps the node's representative and of the other child
     (-1 at leaves), leaf (K,) bool. roots: global ids of the trees' roots."""
 
@@ -77,7 +82,7 @@ class LightForest:
         ]
         parts, offset, roots, omni_tree = [], 0, [], None
         for k, group, light_offset, position, intensity, normal in sources:
-            kind = KINDS[k]
+            kind = LIGHT_KINDS[k]
             if position.shape[0] == 0:
                 continue
             tree = build_light_tree(kind, position, intensity, normal=normal, seed=seed + k + 3 * group,
@@ -128,15 +133,14 @@ class LightForest:
     @property
     def bound_tables(self) -> tuple:
         """(bounds.NodeTable, code (K,) intp): the node arrays packed for
-        bounds.error_bound, and per node the kind index, len(KINDS) at
-        leaves, len(KINDS) + 1 for the VPL tree's internal nodes (oriented,
-        G clamped)."""
+        bounds.error_bound, and per node the kind index, CODE_LEAF at
+        leaves, CODE_VPL for the VPL tree's internal nodes."""
         if self._bound_tables is None:
             table = _bounds.NodeTable(self.bbox_min, self.bbox_max, self.intensity, self.cone_axis,
                                       self.cone_cos)
-            code = np.where(self.leaf, len(KINDS), self.kind).astype(np.intp)
+            code = np.where(self.leaf, CODE_LEAF, self.kind).astype(np.intp)
             if self.group is not None:
-                code[(self.group == 1) & ~self.leaf] = len(KINDS) + 1
+                code[(self.group == 1) & ~self.leaf] = CODE_VPL
             self._bound_tables = (table, code)
         return self._bound_tables
 
@@ -204,7 +208,7 @@ class RefineTables:
         children[internal, 5] = forest.kind[ot]
         # lazy bounds below the node (cuts.LAZY_FACTOR): not under oriented
         # nodes, whose children's cones often cull what the parent's does not
-        children[internal, 6] = forest.kind[internal] != KINDS.index("oriented")
+        children[internal, 6] = forest.kind[internal] != LIGHT_KINDS.index("oriented")
         self.children = children
         ilum = np.zeros((k, 4), np.float32)
         ilum[:, :3] = forest.intensity * LUMINANCE

@@ -45,12 +45,13 @@ import dataclasses
 
 import numpy as np
 
-__all__ = ["LightTree", "build_light_tree", "LUMINANCE", "KINDS", "tree_metric"]
+from .scene import LIGHT_KINDS
+from .shading import LUMINANCE64
+
+__all__ = ["LightTree", "build_light_tree", "tree_metric"]
 
 # Rec. 709 luminance weights (same as lightcuts_core.shading.LUMINANCE).
-LUMINANCE = np.array([0.2126, 0.7152, 0.0722], dtype=np.float64)
 
-KINDS = ("omni", "oriented", "directional")
 
 # Half-width R of the PLOC search window (Meister & Bittner 2018, sec. 4:
 # R = 8..16 gives trees close to the exact greedy build).
@@ -117,7 +118,7 @@ class LightTree:
     @property
     def node_luminance(self) -> np.ndarray:
         """(K,) float64 Rec. 709 luminance of node_intensity."""
-        return self.node_intensity.astype(np.float64) @ LUMINANCE
+        return self.node_intensity.astype(np.float64) @ LUMINANCE64
 
     @property
     def node_is_leaf(self) -> np.ndarray:
@@ -185,18 +186,6 @@ def _any_perpendicular(a: np.ndarray) -> np.ndarray:
     axis[np.arange(a.shape[0]), np.argmin(np.abs(a), axis=1)] = 1.0
     p = np.cross(a, axis)
     return p / np.linalg.norm(p, axis=1, keepdims=True)
-
-
-def _cone_union_angle(a1, t1, a2, t2):
-    """Half-angle (M,) of the union of cones (a1 (M,3), t1 (M,)) and
-    (a2, t2); pi when it is the whole sphere. Angles in radians, float64."""
-    cos_alpha = np.einsum("ij,ij->i", a1, a2)
-    sin_alpha = np.linalg.norm(np.cross(a1, a2), axis=1)
-    alpha = np.arctan2(sin_alpha, cos_alpha)  # angle between the axes
-    t = 0.5 * (alpha + t1 + t2)
-    t = np.where(alpha + t2 <= t1, t1, t)  # cone 2 inside cone 1
-    t = np.where(alpha + t1 <= t2, t2, t)  # cone 1 inside cone 2
-    return np.minimum(t, np.pi)
 
 
 def _cone_union_angle_soa(a1, t1, a2, t2):
@@ -357,8 +346,8 @@ def build_light_tree(kind, position, intensity, normal=None, seed=0,
     Returns a LightTree with K = 2N - 1 nodes; N = 0 gives an empty tree
     (K = 0), N = 1 a single leaf root. Raises ValueError on bad input.
     """
-    if kind not in KINDS:
-        raise ValueError(f"kind must be one of {KINDS}, got {kind!r}")
+    if kind not in LIGHT_KINDS:
+        raise ValueError(f"kind must be one of {LIGHT_KINDS}, got {kind!r}")
     position = np.asarray(position, dtype=np.float64)
     intensity = np.asarray(intensity, dtype=np.float64)
     if position.ndim != 2 or position.shape[1] != 3:
@@ -408,7 +397,7 @@ def build_light_tree(kind, position, intensity, normal=None, seed=0,
 
     # Metric weight I_C: luminance; if a light's luminance is 0 (or less),
     # the sum of its channels, else a tiny epsilon, so merging still works.
-    w_leaf = intensity @ LUMINANCE
+    w_leaf = intensity @ LUMINANCE64
     w_leaf = np.where(w_leaf > 0, w_leaf, np.maximum(intensity.sum(axis=1), 0.0))
     w_leaf = np.where(w_leaf > 0, w_leaf, _ZERO_WEIGHT)
 

@@ -61,6 +61,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .scene import LIGHT_KINDS
 from .shading import ShadingPoints, orthonormal_basis
 
 COS_EPS = 2e-6
@@ -134,7 +135,7 @@ def lower_bound_mg(kind: str, points: ShadingPoints, point_idx, bbox_min, bbox_m
     node (per channel). The glossy term's minimum is included (cos_l,min^n),
     often 0 away from the lobe's peak.
     """
-    if kind not in ("omni", "oriented", "directional"):
+    if kind not in LIGHT_KINDS:
         raise ValueError(f"lower_bound_mg: unknown light kind {kind!r}")
     bmin32 = np.asarray(bbox_min, np.float32)
     bmax32 = np.asarray(bbox_max, np.float32)

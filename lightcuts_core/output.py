@@ -26,6 +26,8 @@ import tempfile
 
 import numpy as np
 
+from .shading import LUMINANCE64
+
 # The Error Bound pass is the cut's summed error bound over the pixel's
 # estimate: unbounded where the estimate is ~0 beside a node whose bound is
 # not (a point inside a light cluster's box, an emitter's own surface). It
@@ -36,6 +38,7 @@ ERROR_BOUND_CAP = 1e6
 
 class OutputError(RuntimeError):
     """An output file that cannot be written; the message names the file."""
+
 
 # EXR channel name -> RenderResult attribute.
 STAT_CHANNELS = {
@@ -241,7 +244,7 @@ def tonemap(radiance: np.ndarray, exposure: float = 0.0) -> np.ndarray:
 
 def auto_exposure(radiance: np.ndarray) -> float:
     """Exposure (stops) that maps the 95th percentile luminance to 0.8."""
-    lum = radiance @ np.array([0.2126, 0.7152, 0.0722])
+    lum = radiance @ LUMINANCE64
     positive = lum[lum > 0]
     if positive.size == 0:
         return 0.0

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from .cuts import CutResult
-from .lighttree import KINDS
+from .scene import LIGHT_KINDS
 from .shadow import shadow_offset, shadowed_mg
 from .timing import PhaseTimer
 
@@ -37,7 +37,7 @@ def reference_shade(points, scene, tracer, offset_scale: float | None = None) ->
     radiance = np.zeros((n_points, 3), np.float64)
     rays = np.zeros(n_points, np.int64)
     indirect = np.zeros((n_points, 3), np.float64) if scene.n_vpl else None
-    for kind in KINDS:
+    for kind in LIGHT_KINDS:
         intensity = _group(scene, kind)
         n_lights = intensity.shape[0]
         if n_lights == 0 or n_points == 0:

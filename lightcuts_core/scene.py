@@ -14,6 +14,11 @@ import os
 
 import numpy as np
 
+# The three light groups of a Scene (omni point/spot lights, oriented cosine
+# lights, directional lights): every module that switches on a light kind
+# indexes this tuple (LightForest.kind, the bounds, the shading).
+LIGHT_KINDS = ("omni", "oriented", "directional")
+
 SCENE_FORMAT = "lightcuts-scene"
 SCENE_VERSION = 1
 

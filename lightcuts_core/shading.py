@@ -31,10 +31,12 @@ import dataclasses
 
 import numpy as np
 
-LUMINANCE = np.array([0.2126, 0.7152, 0.0722], np.float32)
-"""Rec. 709 luminance weights (docs/ARCHITECTURE.md, "Conventions")."""
+# Rec. 709 luminance weights, Y = 0.2126 R + 0.7152 G + 0.0722 B (the one
+# home of these numbers: docs/ARCHITECTURE.md, "Conventions"), in float64
+# and rounded to float32 (for float32 arrays).
+LUMINANCE64 = np.array([0.2126, 0.7152, 0.0722])
+LUMINANCE = LUMINANCE64.astype(np.float32)
 
-LIGHT_KINDS = ("omni", "oriented", "directional")
 
 INV_PI = np.float32(1.0 / np.pi)
 INV_2PI = np.float32(0.5 / np.pi)

@@ -21,10 +21,10 @@ no emission term for camera rays); emission textures are averaged.
 from __future__ import annotations
 
 import numpy as np
+from lightcuts_core.shading import LUMINANCE64
 
 from .mesh import _cross
 
-LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 
 
 def _allocate(weights: np.ndarray, budget: int) -> np.ndarray:
@@ -69,7 +69,7 @@ def export_emission(tri_vertices: np.ndarray, tri_material: np.ndarray, emission
     area = 0.5 * double_area
     normal = cross / double_area[:, None]
     radiance = emission[tri_material[tri]].astype(np.float64)  # (E,3)
-    counts = _allocate((radiance @ LUMINANCE) * area, budget)
+    counts = _allocate((radiance @ LUMINANCE64) * area, budget)
 
     rng = np.random.default_rng(seed)
     owner = np.repeat(np.arange(tri.size), counts)

@@ -84,8 +84,8 @@ import math
 import numpy as np
 
 from lightcuts_core import conversions
+from lightcuts_core.shading import LUMINANCE64
 
-LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 
 # fewest samples an area light or a soft sun gets
 MIN_SAMPLES = 4
@@ -262,7 +262,7 @@ def export_lights(depsgraph, light_budget: int, seed: int):
                                 "rendered with the full 180 deg cosine lobe")
             areas.append(dict(name=name, center=position, normal=normal, u_axis=u_axis,
                               size_u=size_u, size_v=size_v, shape=shape, radiance=radiance,
-                              weight=float(LUMINANCE @ radiance) * math.pi * area))
+                              weight=float(LUMINANCE64 @ radiance) * math.pi * area))
         elif kind == "SUN":
             direction = _unit(matrix[:3, 2])
             if direction is None:

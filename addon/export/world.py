@@ -299,15 +299,6 @@ def world_light(world):
     return np.maximum(colour * strength, 0.0), None, warnings
 
 
-def world_radiance(world):
-    """(radiance RGB (3,) float64, warnings) of a world as a uniform sky (an
-    environment map gives its solid-angle weighted mean)."""
-    radiance, env, warnings = world_light(world)
-    if env is not None:
-        radiance = envmap.envmap_mean(env["image"]) * env["scale"]
-    return radiance, warnings
-
-
 def export_world(depsgraph, budget: int, seed: int):
     """(world_color (3,) float32, {directional_direction, directional_irradiance}, warnings)."""
     world = depsgraph.scene.world

@@ -4,9 +4,9 @@ determinism, and the PLOC build's quality against an exact greedy build."""
 import numpy as np
 import pytest
 
+from lightcuts_core.scene import LIGHT_KINDS
+from lightcuts_core.shading import LUMINANCE64 as LUMINANCE
 from lightcuts_core.lighttree import (
-    KINDS,
-    LUMINANCE,
     LightTree,
     _cone_union,
     build_light_tree,
@@ -153,7 +153,7 @@ def check_tree(tree, kind, position, intensity, normal):
 # Tests
 
 
-@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("kind", LIGHT_KINDS)
 @pytest.mark.parametrize("n", [1, 2, 3, 17, 1000])
 def test_invariants_random(kind, n):
     position, intensity, normal = random_lights(n, seed=n)
@@ -161,7 +161,7 @@ def test_invariants_random(kind, n):
     check_tree(tree, kind, pos, intensity, normal)
 
 
-@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("kind", LIGHT_KINDS)
 def test_invariants_clustered(kind):
     position, intensity, normal = random_lights(3000, seed=5, clustered=True)
     tree, pos = build(kind, position, intensity, normal)
@@ -177,7 +177,7 @@ def test_single_light_is_a_leaf_root():
     assert np.array_equal(tree.node_cone_axis[0], np.float32([0, 0, -1]))
 
 
-@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("kind", LIGHT_KINDS)
 def test_empty_group_gives_empty_tree(kind):
     tree = build_light_tree(kind, np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)))
     assert tree.n_nodes == 0 and tree.n_lights == 0 and tree.root == -1
@@ -235,7 +235,7 @@ def test_cone_union_contains_both_cones():
     np.testing.assert_allclose(t[general], expected[general], atol=1e-6)
 
 
-@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("kind", LIGHT_KINDS)
 def test_deterministic_for_a_seed(kind):
     position, intensity, normal = random_lights(1000, seed=11)
     t1, _ = build(kind, position, intensity, normal, seed=7)
@@ -283,7 +283,7 @@ def test_zero_intensity_lights():
     intensity = np.zeros((200, 3), np.float32)
     intensity[::7] = [0.0, 0.0, 1e-3]  # some lights with zero luminance... almost
     intensity[::11] = [1.0, 0.0, 0.0]
-    for kind in KINDS:
+    for kind in LIGHT_KINDS:
         tree, pos = build(kind, position, intensity, normal)
         check_tree(tree, kind, pos, intensity, normal)
     # a zero light never wins against a bright one
@@ -357,7 +357,7 @@ def greedy_total_metric(kind, position, intensity, normal, c):
     return total
 
 
-@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("kind", LIGHT_KINDS)
 @pytest.mark.parametrize("clustered", [False, True])
 def test_quality_close_to_greedy(kind, clustered):
     position, intensity, normal = random_lights(400, seed=21, clustered=clustered)

@@ -24,7 +24,7 @@ import numpy as np
 
 from lightcuts_core import bounds, cuts, shading, testscenes
 from lightcuts_core.camera import generate_rays
-from lightcuts_core.lighttree import KINDS
+from lightcuts_core.scene import LIGHT_KINDS
 from lightcuts_core.lightcuts import refine_cuts
 from lightcuts_core.render import Renderer, shading_points
 from lightcuts_core.timing import PhaseTimer
@@ -64,7 +64,7 @@ def bench_pairs(repeat: int, sizes=(16384, 65536), seed: int = 0) -> None:
           f"{100 * points.glossy.mean():.0f}% glossy), random internal nodes")
     print(f"{'kind':12s} {'R':>6s} {'eval_mg':>9s} {'upper_bound_mg':>15s} {'_error_bounds':>14s}"
           "   (ns per pair)")
-    for k, kind in enumerate(KINDS):
+    for k, kind in enumerate(LIGHT_KINDS):
         candidates = np.flatnonzero((forest.kind == k) & ~forest.leaf)
         if candidates.size == 0:
             continue

@@ -45,8 +45,8 @@ import numpy as np
 
 from lightcuts_core import testscenes
 from lightcuts_core.render import Renderer, RenderSettings
+from lightcuts_core.shading import LUMINANCE64
 
-LUM = np.array([0.2126, 0.7152, 0.0722])
 
 
 def pixel_subset(width: int, height: int, count: int, seed: int = 1) -> np.ndarray:
@@ -102,8 +102,8 @@ def run(sizes, width, height, ref_pixels, error, max_cut, threads, block_cuts=No
             xs, ys = subset[:, 0], subset[:, 1]
             t_ref = t_ref_run * n_pixels / len(subset)
             scaled = f" (reference on {len(subset)} pixels, time scaled x{n_pixels / len(subset):.1f})"
-        lum_lc = lc.radiance[ys, xs] @ LUM
-        lum_ref = ref.radiance[ys, xs] @ LUM
+        lum_lc = lc.radiance[ys, xs] @ LUMINANCE64
+        lum_ref = ref.radiance[ys, xs] @ LUMINANCE64
         lit = lum_ref > 1e-3 * np.median(lum_ref[lum_ref > 0])
         rel = np.abs(lum_lc - lum_ref)[lit] / lum_ref[lit]
         work, embree = float(np.median(works)), float(np.median(embrees))

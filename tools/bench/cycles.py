@@ -40,7 +40,9 @@ import time
 import bpy
 import numpy as np
 
-from tools.bench.gi import LUMINANCE, cycles_at_equal_error, mean_rel_err, rel_rmse, timed_engine_render
+from lightcuts_core.shading import LUMINANCE64
+
+from tools.bench.gi import cycles_at_equal_error, mean_rel_err, rel_rmse, timed_engine_render
 from tools.bench.cycles_reference import cycles_settings, diffuse_material, read_rgb, write_rgb
 
 ROOM = (8.0, 6.0, 3.0)
@@ -180,7 +182,7 @@ def run(n_lights, width, height, sweep, threads, visibility_grid=False, save=Non
               "equal_error": {}}
     if rows:
         top = rows[-1]
-        ratio = float((top[6] @ LUMINANCE).mean() / (exact @ LUMINANCE).mean())
+        ratio = float((top[6] @ LUMINANCE64).mean() / (exact @ LUMINANCE64).mean())
         result["cycles_over_exact"] = ratio
         out(f"Cycles {top[0]} spp / exact mean luminance: {ratio:.4f}")
         for label, lc_err, col in (("relative RMSE", e_lc, 2), ("mean relative error", m_lc, 4)):

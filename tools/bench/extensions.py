@@ -34,8 +34,9 @@ import time
 import numpy as np
 
 from lightcuts_core import testscenes
-from tools.bench.core import LUM, pixel_subset
+from tools.bench.core import pixel_subset
 from lightcuts_core.render import Renderer, RenderSettings
+from lightcuts_core.shading import LUMINANCE64
 
 _OFF = dict(block_cuts=False, visibility_grid=False, lower_bounds=False)
 MODES = {
@@ -77,7 +78,7 @@ def run(scenes, width, height, ref_pixels, error, out=sys.stdout, repeat=1, mode
         subset = pixel_subset(width, height, ref_pixels)
         xs, ys = subset[:, 0], subset[:, 1]
         ref = renderer.render(RenderSettings(reference=True, indirect=indirect), pixels=subset)
-        lum_ref = ref.radiance[ys, xs] @ LUM
+        lum_ref = ref.radiance[ys, xs] @ LUMINANCE64
         lit = lum_ref > 1e-3 * np.median(lum_ref[lum_ref > 0])
         pre = {}
         wall = {m: [] for m in modes}
@@ -101,7 +102,7 @@ def run(scenes, width, height, ref_pixels, error, out=sys.stdout, repeat=1, mode
         base = None
         for mode in modes:
             res = last[mode]
-            lum = res.radiance[ys, xs] @ LUM
+            lum = res.radiance[ys, xs] @ LUMINANCE64
             rel = np.abs(lum - lum_ref)[lit] / lum_ref[lit]
             cut, t, c = res.stats["cut_mean"], float(np.median(wall[mode])), float(np.median(cpu[mode]))
             if base is None:

@@ -49,10 +49,11 @@ import time
 import bpy
 import numpy as np
 
+from lightcuts_core.shading import LUMINANCE64
+
 from tools.bench.cycles_reference import cycles_settings, read_rgb, write_rgb
 from tools.bench.objscene import CREDIT
 
-LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 HERE = os.path.dirname(os.path.abspath(__file__))
 DEFAULT_BLEND = os.path.normpath(os.path.join(HERE, "..", "blend_scenes", "conference.blend"))
 DEFAULT_CACHE = os.path.join(tempfile.gettempdir(), "lightcuts_bench_gi")
@@ -60,14 +61,14 @@ DEFAULT_CACHE = os.path.join(tempfile.gettempdir(), "lightcuts_bench_gi")
 
 def mean_rel_err(img, ref):
     """Mean |Y - Y_ref| / Y_ref over the pixels brighter than 1% of the mean (as the tests)."""
-    y, yr = img @ LUMINANCE, ref @ LUMINANCE
+    y, yr = img @ LUMINANCE64, ref @ LUMINANCE64
     mask = yr > 0.01 * yr.mean()
     return float(np.mean(np.abs(y[mask] - yr[mask]) / yr[mask]))
 
 
 def rel_rmse(img, ref):
     """sqrt(mean (Y - Y_ref)^2) / mean(Y_ref), luminance, all pixels."""
-    y, yr = img @ LUMINANCE, ref @ LUMINANCE
+    y, yr = img @ LUMINANCE64, ref @ LUMINANCE64
     return float(np.sqrt(np.mean((y - yr) ** 2)) / yr.mean())
 
 
@@ -247,7 +248,7 @@ def main(argv=None):
         return math.sqrt(max(e * e - ref_noise ** 2, 0.0))
 
     e_gi, e_direct = rel_rmse(gi_img, ref), rel_rmse(direct_img, ref)
-    y_ratio = float((gi_img @ LUMINANCE).sum() / (ref @ LUMINANCE).sum())
+    y_ratio = float((gi_img @ LUMINANCE64).sum() / (ref @ LUMINANCE64).sum())
     print()
     print(f"Conference room{' (all diffuse)' if args.diffuse else ''}, {w} x {h}, against Cycles {args.ref_samples} spp with {args.bounces} diffuse "
           f"bounces (its own noise {100 * ref_noise:.2f}% relative RMSE):")

@@ -25,8 +25,9 @@ import time
 import numpy as np
 
 from lightcuts_core import testscenes
-from tools.bench.core import LUM, pixel_subset
+from tools.bench.core import pixel_subset
 from lightcuts_core.render import Renderer, RenderSettings
+from lightcuts_core.shading import LUMINANCE64
 
 SCENES = ("conference", "cornell")
 
@@ -58,11 +59,11 @@ def run(scenes, width, height, ref_pixels, error, out=sys.stdout):
         ref = renderer.render(RenderSettings(reference=True, indirect=True), pixels=subset)
         t_ref = (time.perf_counter() - t0) * width * height / len(subset)
         xs, ys = subset[:, 0], subset[:, 1]
-        y_lc, y_ref = gi.radiance[ys, xs] @ LUM, ref.radiance[ys, xs] @ LUM
+        y_lc, y_ref = gi.radiance[ys, xs] @ LUMINANCE64, ref.radiance[ys, xs] @ LUMINANCE64
         lit = y_ref > 1e-3 * np.median(y_ref[y_ref > 0])
         rel = np.abs(y_lc - y_ref)[lit] / y_ref[lit]
         d, g = direct.stats, gi.stats
-        share = float((gi.indirect @ LUM).sum() / max((gi.radiance @ LUM).sum(), 1e-30))
+        share = float((gi.indirect @ LUMINANCE64).sum() / max((gi.radiance @ LUMINANCE64).sum(), 1e-30))
         print(f"{name}: {d['lights']} direct lights + {g['vpls']} VPLs ({g['indirect_bounces']} bounces, "
               f"traced in {g['time_vpl_generation']:.2f} s; clamp {g['vpl_clamp']:.3g} m removes "
               f"{100 * g['vpl_clamped_energy']:.2f}% of the indirect light; indirect = {100 * share:.1f}% "

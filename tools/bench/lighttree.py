@@ -13,14 +13,15 @@ import time
 
 import numpy as np
 
-from lightcuts_core.lighttree import KINDS, build_light_tree, tree_metric
+from lightcuts_core.lighttree import build_light_tree, tree_metric
+from lightcuts_core.scene import LIGHT_KINDS
 from tests.core import test_lighttree as t
 
 
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
     sizes = [int(a) for a in argv] or [64_000, 1_000_000]
-    for kind in KINDS:
+    for kind in LIGHT_KINDS:
         for n_lights in sizes:
             rng = np.random.default_rng(1)
             p = rng.random((n_lights, 3)) * [10.0, 8.0, 3.0]
@@ -36,7 +37,7 @@ def main(argv=None):
 
     # Quality: sum of the metric over the internal nodes, PLOC vs. the exact
     # greedy build (the reference lives in the tests).
-    for kind in KINDS:
+    for kind in LIGHT_KINDS:
         for clustered in (False, True):
             pos, it, nrm = t.random_lights(500, seed=21, clustered=clustered)
             pos = nrm if kind == "directional" else pos
