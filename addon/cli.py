@@ -56,14 +56,15 @@ def parse_frames(text: str) -> list[int]:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from lightcuts_core.settings import RenderSettings as S  # (the defaults of new files)
     p = argparse.ArgumentParser(
         prog="lightcuts-render",
         description="Render a .blend with the Lightcuts engine (multilayer EXR + PNG per frame).")
     p.add_argument("blend", help="the .blend file")
     p.add_argument("-o", "--output", required=True, help="output directory")
     p.add_argument("--frames", help="frames to render, e.g. 1-10 or 1,5,7-9 (default: the current frame)")
-    p.add_argument("--error", type=float, help="error threshold (default: the file's, 0.02)")
-    p.add_argument("--max-cut", type=int, help="maximum cut size (default: the file's, 1000)")
+    p.add_argument("--error", type=float, help=f"error threshold (default: the file's, {S.default('error')})")
+    p.add_argument("--max-cut", type=int, help=f"maximum cut size (default: the file's, {S.default('max_cut')})")
     p.add_argument("--spp", type=int, help="samples per pixel")
     p.add_argument("--threads", type=int, help="render threads (0 = all cores)")
     p.add_argument("--processes", choices=("on", "off"),
@@ -71,15 +72,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resolution-percentage", type=int, help="override the resolution percentage")
     p.add_argument("--phases", action="store_true", help="also print the time of every phase")
     p.add_argument("--block-cuts", choices=("on", "off"),
-                   help="coherent block cuts (seed sec. 3.2; default: the file's, on in new files)")
+                   help="coherent block cuts (De Bodt & Dutre 2008, sec. 3.2; default: the file's, on in "
+                        "new files)")
     p.add_argument("--lower-bounds", choices=("on", "off"),
-                   help="shaft-culling lower bounds (seed sec. 3.1; default: the file's, off)")
+                   help="shaft-culling lower bounds (De Bodt & Dutre 2008, sec. 3.1; default: the file's, "
+                        "off); they work with per-pixel cuts: block cuts are then off")
     p.add_argument("--visibility-grid", choices=("on", "off"),
-                   help="cached visibility-grid preprocess (seed sec. 3.1; default: the file's, on)")
+                   help="cached visibility-grid preprocess (De Bodt & Dutre 2008, sec. 3.1; default: the "
+                        "file's, on)")
     p.add_argument("--indirect", choices=("on", "off"),
                    help="indirect light by VPLs (default: the file's, off)")
     p.add_argument("--vpl-budget", type=int, help="VPLs to deposit (0 = 8 x the direct lights, at least 4096)")
-    p.add_argument("--bounces", type=int, help="diffuse bounces of the indirect light (default: the file's, 4)")
+    p.add_argument("--bounces", type=int, help=f"diffuse bounces of the indirect light (default: the file's, "
+                        f"{S.default('indirect_bounces')})")
     return p
 
 

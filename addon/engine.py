@@ -39,7 +39,7 @@ def make_settings(props):
         block_size=int(props.block_size), block_split_cut=int(props.block_split_cut),
         block_coherence=float(props.block_coherence),
         visibility_grid=bool(props.use_visibility_grid),
-        lower_bounds=bool(props.use_lower_bounds) and not bool(props.use_block_cuts),
+        lower_bounds=bool(props.use_lower_bounds),
         indirect=bool(props.use_indirect), indirect_bounces=int(props.indirect_bounces),
         vpl_count=int(props.vpl_budget), vpl_clamp=float(props.vpl_clamp))
 
@@ -151,9 +151,6 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
                 settings = viewport_settings(props)
             settings.aovs = aovs_needed(enabled_passes(depsgraph.view_layer))
             settings.mist = mist_settings(scene.world)
-            if props.use_lower_bounds and props.use_block_cuts:
-                self._report('WARNING', "Lower Bounds work with per-pixel cuts: ignored while "
-                                        "Coherent Block Cuts are on")
             self.update_stats("", _stats_line(n_lights, None, time.perf_counter() - t_start))
             region = {}
             if self._border != (0, 0, width, height):

@@ -1,9 +1,28 @@
-"""Scene and view layer settings: ``scene.lightcuts``, ``view_layer.lightcuts``."""
+"""Scene and view layer settings: ``scene.lightcuts``, ``view_layer.lightcuts``.
+
+The render settings' defaults and hard ranges are the core's
+(lightcuts_core.settings.RenderSettings, through ``_core``); soft ranges
+and the light budgets (export settings) are the add-on's own."""
 
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty
 
+from lightcuts_core.settings import RenderSettings
+
 from .passes import EXTRA_PASSES
+
+
+def _core(name, **extra):
+    """default, min and max of the core's setting ``name`` (None: no bound),
+    as property keywords, with the add-on's ``extra`` ones."""
+    lo, hi = RenderSettings.limits(name)
+    default = RenderSettings.default(name)
+    out = {"default": 0 if default is None else default}
+    if lo is not None:
+        out["min"] = lo
+    if hi is not None:
+        out["max"] = hi
+    return {**out, **extra}
 
 
 class LightcutsRenderSettings(bpy.types.PropertyGroup):
@@ -13,11 +32,11 @@ class LightcutsRenderSettings(bpy.types.PropertyGroup):
         name="Error Threshold",
         description="Relative error allowed per light-tree node in a cut "
                     "(Walter et al. use 0.02: 2%)",
-        default=0.02, min=0.0, max=1.0, soft_max=0.2, precision=3, step=0.1)
+        **_core("error", soft_max=0.2, precision=3, step=0.1))
     max_cut: IntProperty(
         name="Max Cut",
         description="Maximum number of nodes in a pixel's lightcut",
-        default=1000, min=1, soft_max=10000)
+        **_core("max_cut", soft_max=10000))
     light_budget: IntProperty(
         name="Light Budget",
         description="How many point lights area lights, suns and the world are "
@@ -33,83 +52,84 @@ class LightcutsRenderSettings(bpy.types.PropertyGroup):
     spp: IntProperty(
         name="Samples",
         description="Camera samples per pixel",
-        default=1, min=1, soft_max=64)
+        **_core("spp", soft_max=64))
     lens_samples: IntProperty(
         name="Lens Samples",
         description="With the camera's Depth of Field on: lens (aperture) samples traced for each "
                     "camera sample, each shaded with its own lightcut",
-        default=16, min=1, soft_max=1024)
+        **_core("lens_samples", soft_max=1024))
     seed: IntProperty(
         name="Seed",
         description="Seed of the light conversions and pixel samples",
-        default=0, min=0)
+        **_core("seed"))
     tile_size: IntProperty(
         name="Tile Size",
         description="Pixels per side of a render tile (progress and cancel happen between tiles)",
-        default=64, min=4, soft_max=512)
+        **_core("tile_size", soft_min=4, soft_max=512))
     threads: IntProperty(
         name="Threads",
         description="Render threads (0 = all cores)",
-        default=0, min=0, soft_max=64)
+        **_core("threads", soft_max=64))
     use_processes: BoolProperty(
         name="Worker Processes",
         description="Refine the tiles in one worker process per thread (each its own Python, so "
                     "the cores do not wait for each other); each worker holds a copy of the scene "
                     "and its own BVH. Off: threads of Blender's process",
-        default=True)
-    # The seed's extensions (De Bodt & Dutre 2008, sec. 3).
+        **_core("processes"))
+    # The extensions of De Bodt & Dutre 2008, sec. 3.
     use_block_cuts: BoolProperty(
         name="Coherent Block Cuts",
         description="One cut per block of pixels, its error bounded for the whole block at "
                     "once; a block that is no longer coherent splits in 4 (every pixel still "
-                    "shades every node of its cut with its own shadow rays)",
-        default=True)
+                    "shades every node of its cut with its own shadow rays). Off while Lower Bounds "
+                    "are on (they work with per-pixel cuts)",
+        **_core("block_cuts"))
     block_size: EnumProperty(
         name="Block Size",
         description="Side of the largest block, in pixels",
         items=[(str(n), f"{n} px", f"{n} x {n} pixels") for n in (2, 4, 8, 16, 32)],
-        default="4")
+        default=str(RenderSettings.default("block_size")))
     use_visibility_grid: BoolProperty(
         name="Visibility Grid",
         description="Preprocess a view-independent grid of light clusters invisible from each "
                     "cell (sampled; cached on disk and reused for other cameras and frames while "
                     "geometry and lights stay put); invisible clusters get an error bound of 0",
-        default=True)
+        **_core("visibility_grid"))
     use_lower_bounds: BoolProperty(
         name="Lower Bounds",
         description="Prove light clusters fully visible by shaft culling and bound their error by "
                     "(upper - lower) bound; their sub-clusters need no shadow rays. Works with "
-                    "per-pixel cuts (not with coherent block cuts)",
-        default=False)
+                    "per-pixel cuts: Coherent Block Cuts are off while it is on",
+        **_core("lower_bounds"))
     # Indirect light (instant radiosity, Walter et al. 2005, sec. 6).
     use_indirect: BoolProperty(
         name="Indirect Light",
         description="Trace light particles from every light and deposit virtual point lights "
                     "(VPLs) at their diffuse bounces; the VPLs are cut like any other light",
-        default=False)
+        **_core("indirect"))
     indirect_bounces: IntProperty(
         name="Bounces",
         description="Diffuse bounces of indirect light (Cycles' Light Paths > Diffuse)",
-        default=4, min=1, soft_max=8, max=32)
+        **_core("indirect_bounces", soft_max=8))
     vpl_budget: IntProperty(
         name="VPL Budget",
         description="Virtual point lights to deposit (0 = 8 x the direct lights, at least 4,096)",
-        default=0, min=0, soft_max=262144, max=4194304)
+        **_core("vpl_count", soft_max=262144))
     vpl_clamp: FloatProperty(
         name="Clamp Distance",
         description="VPLs closer than this to a surface light it as if at this distance (removes "
                     "the bright blotches near VPLs at the cost of some energy in corners; the "
                     "removed share is reported). 0 = 2% of the scene's diagonal",
-        default=0.0, min=0.0, soft_max=1.0, subtype='DISTANCE', unit='LENGTH', precision=3)
+        subtype='DISTANCE', unit='LENGTH', **_core("vpl_clamp", soft_max=1.0, precision=3))
     block_split_cut: IntProperty(
         name="Split at Cut",
         description="A block still refining with this many nodes in its cut splits in 4",
-        default=1000, min=1, soft_max=1000)
+        **_core("block_split_cut", soft_max=1000))
     block_coherence: FloatProperty(
         name="Coherence",
         description="A block still refining splits in 4 when its darkest pixel's estimate is "
                     "below this fraction of the block's mean (1: always split, 0: never)",
-        default=0.8, min=0.0, max=1.0)
+        **_core("block_coherence"))
     # The 3D viewport's Rendered shading and the material/light previews
     # (viewport.py): faster than F12, as Cycles' viewport samples are.
     viewport_error: FloatProperty(

@@ -49,16 +49,18 @@ class LIGHTCUTS_RENDER_PT_settings(LightcutsPanel, bpy.types.Panel):
         col.prop(settings, "threads")
         col.prop(settings, "use_processes")
         col = layout.column(heading="Extensions", align=True)
-        col.prop(settings, "use_block_cuts")
+        # (lower bounds work with per-pixel cuts: block cuts are off with
+        # them, RenderSettings.resolve)
         sub = col.column(align=True)
-        sub.active = settings.use_block_cuts
+        sub.active = not settings.use_lower_bounds
+        sub.prop(settings, "use_block_cuts")
+        sub = col.column(align=True)
+        sub.active = settings.use_block_cuts and not settings.use_lower_bounds
         sub.prop(settings, "block_size")
         sub.prop(settings, "block_split_cut")
         sub.prop(settings, "block_coherence")
         col.prop(settings, "use_visibility_grid")
-        sub = col.column(align=True)
-        sub.active = not settings.use_block_cuts
-        sub.prop(settings, "use_lower_bounds")
+        col.prop(settings, "use_lower_bounds")
 
 
 class LIGHTCUTS_RENDER_PT_viewport(LightcutsPanel, bpy.types.Panel):

@@ -358,8 +358,7 @@ def viewport_settings(props):
     return dataclasses.replace(
         settings, error=float(getattr(props, "viewport_error", 0.05)),
         spp=int(getattr(props, "viewport_spp", 1)), indirect=use_indirect,
-        processes=False, tile_size=32, visibility_grid=False,
-        lower_bounds=settings.lower_bounds and not settings.block_cuts)
+        processes=False, tile_size=32, visibility_grid=False)  # (lower bounds: RenderSettings.resolve)
 
 
 # -- the state behind one viewport engine ---------------------------------------------

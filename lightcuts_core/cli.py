@@ -41,7 +41,7 @@ def render_command(args) -> int:
     settings = RenderSettings(error=args.error, max_cut=args.max_cut, spp=args.spp,
                               threads=args.threads, processes=args.processes, seed=args.seed,
                               reference=args.reference,
-                              block_cuts=(not args.lower_bounds) if args.block_cuts is None else args.block_cuts,
+                              block_cuts=args.block_cuts,
                               block_size=args.block_size,
                               visibility_grid=args.visibility_grid, lower_bounds=args.lower_bounds,
                               indirect=args.indirect, vpl_count=args.vpls, indirect_bounces=args.bounces,
@@ -77,30 +77,38 @@ def main(argv=None) -> int:
     r = sub.add_parser("render", help="render a scene .npz to a multi-channel EXR and a PNG")
     r.add_argument("scene", help="scene file (.npz written by lightcuts_core.scene.save_scene)")
     r.add_argument("-o", "--output", required=True, help="output EXR path (a PNG is written beside it)")
-    r.add_argument("--error", type=float, default=0.02, help="relative error threshold (default 0.02)")
-    r.add_argument("--max-cut", type=int, default=1000, help="largest cut per shading point (default 1000)")
-    r.add_argument("--spp", type=int, default=1, help="camera samples per pixel (default 1: pixel centre)")
+    S = RenderSettings  # the defaults and ranges (settings.py)
+    r.add_argument("--error", type=float, default=S.default("error"),
+                   help="relative error threshold (default %(default)s)")
+    r.add_argument("--max-cut", type=int, default=S.default("max_cut"),
+                   help="largest cut per shading point (default %(default)s)")
+    r.add_argument("--spp", type=int, default=S.default("spp"),
+                   help="camera samples per pixel (default %(default)s: pixel centre)")
     r.add_argument("--reference", action="store_true", help="exact render: every light, every shadow ray")
-    r.add_argument("--block-cuts", action=argparse.BooleanOptionalAction, default=None,
-                   help="coherent block cuts (seed sec. 3.2) instead of a cut per shading point (on by "
-                        "default, off with --lower-bounds; --no-block-cuts turns them off)")
-    r.add_argument("--block-size", type=int, default=4, help="block side in pixels for block cuts (default 4)")
-    r.add_argument("--visibility-grid", action=argparse.BooleanOptionalAction, default=True,
-                   help="invisible clusters from a cached, view-independent visibility grid (seed sec. 3.1; "
-                        "on by default, --no-visibility-grid turns it off)")
+    r.add_argument("--block-cuts", action=argparse.BooleanOptionalAction, default=S.default("block_cuts"),
+                   help="coherent block cuts (De Bodt & Dutre 2008, sec. 3.2) instead of a cut per shading "
+                        "point (on by default; --no-block-cuts turns them off)")
+    r.add_argument("--block-size", type=int, default=S.default("block_size"),
+                   help="block side in pixels for block cuts (default %(default)s)")
+    r.add_argument("--visibility-grid", action=argparse.BooleanOptionalAction,
+                   default=S.default("visibility_grid"),
+                   help="invisible clusters from a cached, view-independent visibility grid (De Bodt & "
+                        "Dutre 2008, sec. 3.1; on by default, --no-visibility-grid turns it off)")
     r.add_argument("--lower-bounds", action="store_true",
-                   help="lower bounds for nodes proven fully visible by shaft culling (seed sec. 3.1; "
-                        "per-pixel cuts only)")
+                   help="lower bounds for nodes proven fully visible by shaft culling (De Bodt & Dutre "
+                        "2008, sec. 3.1); they work with per-pixel cuts: block cuts are then off")
     r.add_argument("--indirect", action="store_true",
                    help="indirect light: VPLs by instant radiosity, cut like the other lights")
-    r.add_argument("--vpls", type=int, default=0, help="VPL budget (default 0: 8 x the lights, at least 4096)")
-    r.add_argument("--bounces", type=int, default=4, help="diffuse bounces of the indirect light (default 4)")
-    r.add_argument("--vpl-clamp", type=float, default=0.0,
-                   help="VPL clamp distance in metres (default 0: 2%% of the scene diagonal)")
-    r.add_argument("--threads", type=int, default=None, help="worker threads (default: all cores)")
-    r.add_argument("--processes", action=argparse.BooleanOptionalAction, default=True,
+    r.add_argument("--vpls", type=int, default=S.default("vpl_count"),
+                   help="VPL budget (default %(default)s: 8 x the lights, at least 4096)")
+    r.add_argument("--bounces", type=int, default=S.default("indirect_bounces"),
+                   help="diffuse bounces of the indirect light (default %(default)s)")
+    r.add_argument("--vpl-clamp", type=float, default=S.default("vpl_clamp"),
+                   help="VPL clamp distance in metres (default %(default)s: 2%% of the scene diagonal)")
+    r.add_argument("--threads", type=int, default=S.default("threads"), help="worker threads (default: all cores)")
+    r.add_argument("--processes", action=argparse.BooleanOptionalAction, default=S.default("processes"),
                    help="tiles in one worker process per thread (default); --no-processes: threads")
-    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--seed", type=int, default=S.default("seed"))
     r.add_argument("--width", type=int, default=None)
     r.add_argument("--height", type=int, default=None)
     r.add_argument("--quiet", action="store_true", help="no progress bar")

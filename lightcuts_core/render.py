@@ -16,6 +16,7 @@ from .cancel import Cancelled
 from .lightforest import LightForest
 from .raytrace import Tracer, default_threads
 from .scene import Scene, face_normals, with_camera
+from .settings import RenderSettings
 from .shading import ShadingPoints, luminance
 from .shadow import shadow_offset
 from .surface import SurfaceHit, evaluate_surface
@@ -31,95 +32,6 @@ PHASES = ("bvh_build", "tree_build", "vpl_generation", "preprocess", "camera_ray
 # would exceed CLAMP_PROBE_PAIRS (point, VPL) pairs, at least 32.
 CLAMP_PROBE_POINTS = 256
 CLAMP_PROBE_PAIRS = 1 << 23
-
-
-@dataclasses.dataclass
-class RenderSettings:
-    """error: relative error on luminance per shading point (Walter 2005: 2%).
-    max_cut: the largest cut. spp: camera samples per pixel (1 = the pixel
-    centre). filter: 'box' or 'gaussian' (width in pixels). reference: render
-    exactly (every light, every shadow ray) instead of with Lightcuts."""
-
-    error: float = 0.02
-    max_cut: int = 1000
-    spp: int = 1
-    filter: str = "box"
-    filter_width: float = 1.0
-    tile_size: int = 64
-    threads: int | None = None
-    # Tiles refined in `threads` worker processes (workers.py: numpy work in
-    # threads is serialised by Python's lock); False: in threads. One
-    # thread always renders in this process.
-    processes: bool = True
-    seed: int = 0
-    reference: bool = False
-    # Coherent block cuts (De Bodt & Dutre 2008, sec. 3.2): one cut per
-    # block_size x block_size pixels, split in 4 when no longer coherent:
-    # when, still refining, its darkest point's estimate is below
-    # block_coherence x its mean, or its cut reached block_split_cut nodes.
-    # On by default: faster in 3 of the 4 benchmark scenes, even on the
-    # conference room (README "Extensions"). Lower bounds need it off.
-    block_cuts: bool = True
-    block_size: int = 4
-    block_split_cut: int = 1000
-    block_coherence: float = 0.8
-    # Invisible clusters (seed sec. 3.1): a view-independent, cached
-    # visibility grid; nodes invisible from a point's cell get bound 0.
-    # On by default: bench_extensions measured it faster on both scenes (README).
-    visibility_grid: bool = True
-    visibility_cache_dir: str | None = None
-    # Lower bounds (seed sec. 3.1): a node whose shaft to the point is empty
-    # is fully visible: its error is (upper - lower) bound and its
-    # descendants need no shadow rays. Per-pixel cuts only.
-    lower_bounds: bool = False
-    # Indirect light by instant radiosity (Keller 1997; Walter 2005, sec. 6):
-    # VPLs traced from every light join the lights as their own oriented
-    # tree. vpl_count 0 = auto: 8 x the direct lights (the seed's ratio),
-    # at least MIN_AUTO_VPLS. vpl_clamp: distance d_min of the clamped
-    # G = cos / max(d^2, d_min^2); 0 = auto (2% of the scene diagonal).
-    indirect: bool = False
-    vpl_count: int = 0
-    indirect_bounces: int = 4
-    vpl_clamp: float = 0.0
-    # Data passes from the primary hits (aovs.py: "depth", "mist", "normal",
-    # ...), and the mist pass's settings (aovs.MistSettings; None = Blender's
-    # defaults).
-    aovs: tuple = ()
-    mist: object = None
-    # Depth of field (scene.camera_aperture_radius > 0): lens samples traced
-    # for each of the spp pixel samples (camera.camera_samples).
-    lens_samples: int = 16
-
-    def validate(self) -> "RenderSettings":
-        from .aovs import check_names
-        self.aovs = check_names(self.aovs)
-        if not (self.error >= 0 and math.isfinite(self.error)):
-            raise ValueError(f"error must be a finite number >= 0, got {self.error}")
-        if self.max_cut < 1:
-            raise ValueError(f"max_cut must be >= 1, got {self.max_cut}")
-        if self.spp < 1:
-            raise ValueError(f"spp must be >= 1, got {self.spp}")
-        if self.lens_samples < 1:
-            raise ValueError(f"lens_samples must be >= 1, got {self.lens_samples}")
-        if self.tile_size < 1:
-            raise ValueError(f"tile_size must be >= 1, got {self.tile_size}")
-        if self.block_size < 1 or self.block_size & (self.block_size - 1):
-            raise ValueError(f"block_size must be a power of two >= 1, got {self.block_size}")
-        if self.lower_bounds and self.block_cuts:
-            raise ValueError("lower_bounds (shaft culling) works with per-pixel cuts: "
-                             "turn block_cuts off to use it")
-        if self.vpl_count < 0:
-            raise ValueError(f"vpl_count must be >= 0 (0 = auto), got {self.vpl_count}")
-        if self.indirect_bounces < 1:
-            raise ValueError(f"indirect_bounces must be >= 1, got {self.indirect_bounces}")
-        if not (self.vpl_clamp >= 0 and math.isfinite(self.vpl_clamp)):
-            raise ValueError(f"vpl_clamp must be a finite distance >= 0 (0 = auto), got {self.vpl_clamp}")
-        if self.block_split_cut < 1:
-            raise ValueError(f"block_split_cut must be >= 1, got {self.block_split_cut}")
-        if not 0 <= self.block_coherence <= 1:
-            raise ValueError(f"block_coherence must be in [0, 1], got {self.block_coherence}")
-        filter_weights(np.zeros((1, 2)), self.filter, self.filter_width)  # checks the name
-        return self
 
 
 @dataclasses.dataclass
@@ -447,7 +359,7 @@ class Renderer:
         """Render the scene. pixels: optional (Q,2) int array of (x, y) to
         render only those pixels (the others stay 0), e.g. for a reference on a
         fixed pixel subset."""
-        settings = (settings or RenderSettings()).validate()
+        settings, notes = (settings or RenderSettings()).resolve()
         t_start = time.perf_counter()
         try:
             # (VPL tracing and the visibility preprocess can take long: Esc
@@ -517,7 +429,7 @@ class Renderer:
         s_block = np.zeros(n_samples)
         indirect = np.zeros((h, w, 3), np.float32) if scene.n_vpl else None
         result = RenderResult(radiance, alpha, cut_size, shadow_rays, error_bound, {}, block_size=block_size,
-                              indirect=indirect)
+                              indirect=indirect, warnings=list(notes))
         sample_xy = np.stack([np.repeat(xs, spp)[hit], np.repeat(ys, spp)[hit]], axis=1)
         if settings.aovs:  # data passes of the primary hits (aovs.py)
             from .aovs import resolve_aovs, sample_aovs

@@ -68,9 +68,36 @@ def test_render_settings_mapping(empty_scene):
     props.use_visibility_grid = True
     assert make_settings(props).visibility_grid
     props.use_lower_bounds = True
-    assert not make_settings(props).lower_bounds  # block cuts are on: not combined
+    # block cuts on too: the core's one rule applies (per-pixel cuts, a warning)
+    st = make_settings(props)
+    assert st.lower_bounds and st.block_cuts
+    resolved, notes = st.resolve()
+    assert resolved.lower_bounds and not resolved.block_cuts and notes
     props.use_block_cuts = False
-    assert make_settings(props).lower_bounds
+    assert make_settings(props).lower_bounds and not make_settings(props).resolve()[1]
+
+
+def test_properties_take_the_core_defaults_and_ranges(addon):
+    """scene.lightcuts reads its defaults and hard ranges from the core's
+    RenderSettings (lightcuts_core/settings.py), the one home of both."""
+    from lightcuts_core.settings import RenderSettings
+    rna = bpy.types.Scene.bl_rna.properties["lightcuts"].fixed_type.properties
+    names = {"error": "error", "max_cut": "max_cut", "spp": "spp", "seed": "seed", "tile_size": "tile_size",
+             "threads": "threads", "use_processes": "processes", "use_block_cuts": "block_cuts",
+             "use_visibility_grid": "visibility_grid", "use_lower_bounds": "lower_bounds",
+             "use_indirect": "indirect", "indirect_bounces": "indirect_bounces", "vpl_budget": "vpl_count",
+             "vpl_clamp": "vpl_clamp", "block_split_cut": "block_split_cut",
+             "block_coherence": "block_coherence", "lens_samples": "lens_samples"}
+    for prop, field in names.items():
+        p = rna[prop]
+        default = RenderSettings.default(field)
+        assert p.default == pytest.approx(0 if default is None else default), prop
+        lo, hi = RenderSettings.limits(field)
+        if lo is not None:
+            assert p.hard_min == pytest.approx(lo), prop
+        if hi is not None:
+            assert p.hard_max == pytest.approx(hi), prop
+    assert rna["block_size"].default == str(RenderSettings.default("block_size"))
 
 
 def test_builtin_panels_reused(addon):

@@ -33,7 +33,31 @@ def test_lower_bounds_alone_switch_to_per_pixel_cuts(scene_file, tmp_path):
     assert code == 0 and out.exists()
 
 
-def test_lower_bounds_with_block_cuts_is_a_clear_error(scene_file, tmp_path, capsys):
+def test_lower_bounds_with_block_cuts_render_per_pixel_cuts_and_say_so(scene_file, tmp_path, capsys):
+    """The one rule (settings.RenderSettings.resolve), as in the core and the add-on."""
     code, out = _render(scene_file, tmp_path, "--lower-bounds", "--block-cuts")
-    assert code == 2 and not out.exists()
-    assert "block_cuts" in capsys.readouterr().err
+    assert code == 0 and out.exists()
+    assert "warning: Coherent block cuts are off" in capsys.readouterr().err
+
+
+def test_defaults_are_the_render_settings(monkeypatch):
+    """The command line's defaults are RenderSettings' (settings.py)."""
+    import argparse
+
+    from lightcuts_core.settings import RenderSettings
+
+    seen = {}
+    real = argparse.ArgumentParser.parse_args
+
+    def spy(self, args=None, namespace=None):  # the parsed defaults, then no render
+        seen.update(vars(real(self, args, namespace)))
+        return argparse.Namespace(command="none")
+    monkeypatch.setattr(argparse.ArgumentParser, "parse_args", spy)
+    main(["render", "x.npz", "-o", "y.exr"])
+    names = {"error": "error", "max_cut": "max_cut", "spp": "spp", "block_cuts": "block_cuts",
+             "block_size": "block_size", "visibility_grid": "visibility_grid", "vpls": "vpl_count",
+             "bounces": "indirect_bounces", "vpl_clamp": "vpl_clamp", "threads": "threads",
+             "processes": "processes", "seed": "seed", "lower_bounds": "lower_bounds",
+             "indirect": "indirect", "reference": "reference"}
+    for arg, field in names.items():
+        assert seen[arg] == RenderSettings.default(field), arg

@@ -362,5 +362,12 @@ def test_lower_bounds_shrink_cuts_and_save_rays():
     assert lower.stats["shafts_empty"] > 0
     assert lower.stats["cut_mean"] < 0.85 * plain.stats["cut_mean"]
     assert lower.stats["shadow_rays"] < plain.stats["shadow_rays"]
-    with pytest.raises(ValueError, match="block_cuts"):
-        RenderSettings(lower_bounds=True, block_cuts=True).validate()
+    # The one compatibility rule (settings.py): lower bounds asked for with
+    # block cuts render with per-pixel cuts, and the render says so.
+    both = renderer.render(RenderSettings(lower_bounds=True, block_cuts=True, visibility_grid=False))
+    np.testing.assert_array_equal(both.radiance, lower.radiance)
+    assert not both.stats["block_cuts"] and both.stats["lower_bounds"]
+    assert any("per-pixel cuts" in w for w in both.warnings) and not lower.warnings
+    settings, notes = RenderSettings(lower_bounds=True, block_cuts=True).resolve()
+    assert not settings.block_cuts and settings.lower_bounds and len(notes) == 1
+    renderer.close()

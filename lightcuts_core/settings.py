@@ -1,0 +1,133 @@
+"""Render settings: the one home of every setting's default, range and
+compatibility rule. The add-on's properties (addon/properties.py) and both
+command lines (cli.py, addon/cli.py) read their defaults and ranges here.
+
+    settings = RenderSettings(error=0.02, lower_bounds=True)
+    settings, warnings = settings.resolve()   # validated, rules applied
+
+Each field's metadata holds its range: ``RenderSettings.default(name)``,
+``RenderSettings.limits(name)`` -> (min, max), None where unbounded.
+
+Compatibility rule (one, everywhere): lower bounds (De Bodt & Dutre 2008,
+sec. 3.1) work with per-pixel cuts. Asked for together with coherent block
+cuts (sec. 3.2), the render uses per-pixel cuts with lower bounds and says
+so (``resolve``'s warnings, which the render adds to RenderResult.warnings:
+the add-on reports them, the command lines print them).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+
+def _setting(default, lo=None, hi=None):
+    """A field with its range [lo, hi] (None: unbounded) in its metadata."""
+    return dataclasses.field(default=default, metadata={"min": lo, "max": hi})
+
+
+LOWER_BOUNDS_NEED_PER_PIXEL_CUTS = (
+    "Coherent block cuts are off for this render: lower bounds work with per-pixel cuts "
+    "(De Bodt & Dutre 2008, sec. 3.1)")
+
+
+@dataclasses.dataclass
+class RenderSettings:
+    """error: relative error on luminance per shading point (Walter 2005: 2%).
+    max_cut: the largest cut. spp: camera samples per pixel (1 = the pixel
+    centre). filter: 'box' or 'gaussian' (width in pixels). reference: render
+    exactly (every light, every shadow ray) instead of with Lightcuts."""
+
+    error: float = _setting(0.02, 0.0, 1.0)
+    max_cut: int = _setting(1000, 1)
+    spp: int = _setting(1, 1)
+    filter: str = "box"
+    filter_width: float = 1.0
+    tile_size: int = _setting(64, 1)
+    # None (or 0): one per core
+    threads: int | None = _setting(None, 0)
+    # Tiles refined in `threads` worker processes (workers.py: numpy work in
+    # threads is serialised by Python's lock); False: in threads. One
+    # thread always renders in this process.
+    processes: bool = True
+    seed: int = _setting(0, 0)
+    reference: bool = False
+    # Coherent block cuts (De Bodt & Dutre 2008, sec. 3.2): one cut per
+    # block_size x block_size pixels, split in 4 when no longer coherent:
+    # when, still refining, its darkest point's estimate is below
+    # block_coherence x its mean, or its cut reached block_split_cut nodes.
+    # On by default (docs/PERFORMANCE.md, "Extensions").
+    block_cuts: bool = True
+    block_size: int = _setting(4, 1)          # a power of two
+    block_split_cut: int = _setting(1000, 1)
+    block_coherence: float = _setting(0.8, 0.0, 1.0)
+    # Invisible clusters (De Bodt & Dutre 2008, sec. 3.1): a
+    # view-independent, cached visibility grid; nodes invisible from a
+    # point's cell get bound 0. On by default (docs/PERFORMANCE.md).
+    visibility_grid: bool = True
+    visibility_cache_dir: str | None = None
+    # Lower bounds (De Bodt & Dutre 2008, sec. 3.1): a node whose shaft to
+    # the point is empty is fully visible: its error is (upper - lower)
+    # bound and its descendants need no shadow rays. Per-pixel cuts only
+    # (the compatibility rule, resolve()).
+    lower_bounds: bool = False
+    # Indirect light by instant radiosity (Keller 1997; Walter 2005, sec. 6):
+    # VPLs traced from every light join the lights as their own oriented
+    # tree. vpl_count 0 = auto: 8 x the direct lights (the ratio of De Bodt
+    # & Dutre 2008), at least render.MIN_AUTO_VPLS. vpl_clamp: distance
+    # d_min of the clamped G = cos / max(d^2, d_min^2); 0 = auto (2% of the
+    # scene diagonal).
+    indirect: bool = False
+    vpl_count: int = _setting(0, 0, 1 << 22)
+    indirect_bounces: int = _setting(4, 1, 32)
+    vpl_clamp: float = _setting(0.0, 0.0)
+    # Data passes from the primary hits (aovs.py: "depth", "mist", "normal",
+    # ...), and the mist pass's settings (aovs.MistSettings; None = Blender's
+    # defaults).
+    aovs: tuple = ()
+    mist: object = None
+    # Depth of field (scene.camera_aperture_radius > 0): lens samples traced
+    # for each of the spp pixel samples (camera.camera_samples).
+    lens_samples: int = _setting(16, 1)
+
+    @classmethod
+    def default(cls, name: str):
+        """The default of setting ``name``."""
+        return cls.__dataclass_fields__[name].default
+
+    @classmethod
+    def limits(cls, name: str) -> tuple:
+        """(min, max) of setting ``name``; None where unbounded."""
+        meta = cls.__dataclass_fields__[name].metadata
+        return meta.get("min"), meta.get("max")
+
+    def validate(self) -> "RenderSettings":
+        """Raises ValueError naming the first setting out of its range."""
+        from .aovs import check_names
+        self.aovs = check_names(self.aovs)
+        for f in dataclasses.fields(self):
+            lo, hi = f.metadata.get("min"), f.metadata.get("max")
+            value = getattr(self, f.name)
+            if value is None or (lo is None and hi is None):
+                continue
+            if isinstance(value, float) and not math.isfinite(value):
+                raise ValueError(f"{f.name} must be a finite number, got {value}")
+            if (lo is not None and value < lo) or (hi is not None and value > hi):
+                span = f">= {lo}" if hi is None else f"in [{lo}, {hi}]"
+                note = " (0 = auto)" if f.name in ("vpl_count", "vpl_clamp") else ""
+                raise ValueError(f"{f.name} must be {span}{note}, got {value}")
+        if self.block_size & (self.block_size - 1):
+            raise ValueError(f"block_size must be a power of two >= 1, got {self.block_size}")
+        from .camera import filter_weights
+        import numpy as np
+        filter_weights(np.zeros((1, 2)), self.filter, self.filter_width)  # checks the name
+        return self
+
+    def resolve(self) -> tuple["RenderSettings", list]:
+        """(the settings a render uses, what the user should be told):
+        validated, with the compatibility rule applied (lower bounds with
+        block cuts: per-pixel cuts)."""
+        self.validate()
+        if self.lower_bounds and self.block_cuts and not self.reference:
+            return dataclasses.replace(self, block_cuts=False), [LOWER_BOUNDS_NEED_PER_PIXEL_CUTS]
+        return self, []
