@@ -17,7 +17,7 @@ bl_info = {
     "support": "COMMUNITY",
 }
 
-from . import bake, engine, properties, ui  # noqa: E402
+from . import bake, engine, properties, ui, version_update  # noqa: E402
 
 _registered = False
 
@@ -30,6 +30,7 @@ def register():
     engine.register()
     ui.register()
     bake.register()
+    version_update.register()
     _registered = True
 
 
@@ -37,6 +38,7 @@ def unregister():
     global _registered
     if not _registered:
         return
+    version_update.unregister()
     bake.unregister()
     ui.unregister()
     engine.unregister()

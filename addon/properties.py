@@ -147,6 +147,11 @@ class LightcutsRenderSettings(bpy.types.PropertyGroup):
                     "update: the VPLs are traced again after every light or material change)",
         default=False)
 
+    # The settings' version the file was saved with (version_update.py).
+    data_version: IntProperty(
+        name="Settings Version", description="Version of these settings when the file was saved",
+        default=0, min=0, options={'HIDDEN'})
+
     @classmethod
     def register(cls):
         bpy.types.Scene.lightcuts = PointerProperty(
