@@ -6,10 +6,29 @@ Wallace 1991), the lower bounds of M*G from lowerbounds.py."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from .scene import LIGHT_KINDS
 from .shading import luminance
+
+
+@dataclasses.dataclass
+class ShaftGroups:
+    """One batch of shading points grouped for shafts (FullVisibility.
+    shaft_groups): apex (P,3) float32 where each point's shadow rays start,
+    group (P,) int64 of each point, the groups' apex boxes lo, hi (G,3) and
+    sizes size (G,), and the proofs so far: sorted keys (group * K + node)
+    int64 and their answers vals (bool)."""
+
+    apex: np.ndarray
+    group: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    size: np.ndarray
+    keys: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, np.int64))
+    vals: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, bool))
 
 
 class FullVisibility:
@@ -75,14 +94,9 @@ class FullVisibility:
             out[sel] = luminance(lb * np.take(forest.intensity, nd, axis=0))
         return out
 
-    def _batch(self, points):
-        """Per batch (kept on the ShadingPoints, so each thread's batch has
-        its own): apexes (P,3), group (P,) of each point, the groups' apex
-        boxes lo, hi (G,3), and the proofs so far: sorted keys
-        group * K + node and their answers."""
-        state = getattr(points, "_shaft_groups", None)
-        if state is not None:
-            return state
+    def shaft_groups(self, points) -> "ShaftGroups":
+        """The groups of a batch of points (ShaftGroups), with no proof yet;
+        the refinement of the batch keeps it (each thread its own)."""
         apex = points.geo_normal * self.offset + points.position
         n = apex.shape[0]
         size = 0.0
@@ -104,11 +118,7 @@ class FullVisibility:
         starts = np.flatnonzero(np.r_[True, np.diff(group[order]) != 0])
         lo = np.minimum.reduceat(apex[order], starts, axis=0) if n else np.zeros((0, 3), np.float32)
         hi = np.maximum.reduceat(apex[order], starts, axis=0) if n else np.zeros((0, 3), np.float32)
-        state = dict(apex=apex, group=group, n_groups=n_groups, lo=lo, hi=hi,
-                     size=np.bincount(group, minlength=n_groups),
-                     keys=np.zeros(0, np.int64), vals=np.zeros(0, bool))
-        points._shaft_groups = state
-        return state
+        return ShaftGroups(apex=apex, group=group, lo=lo, hi=hi, size=np.bincount(group, minlength=n_groups))
 
     def _shafts(self, forest, apex_lo, apex_hi, nodes):
         from .shaft import shafts_empty
@@ -119,32 +129,32 @@ class FullVisibility:
         self.shafts_empty += int(empty.sum())
         return empty
 
-    def prove(self, forest, points, pt, nodes):
-        """(E,) bool: every shadow ray from point pt to a light of its node
-        lies in an empty shaft (of the point's group, or of the point)."""
-        st = self._batch(points)
+    def prove(self, forest, st: "ShaftGroups", pt, nodes):
+        """(E,) bool: every shadow ray from point pt (of the batch grouped in
+        st) to a light of its node lies in an empty shaft (of the point's
+        group, or of the point). The answers are added to st's proofs."""
         n_nodes = np.int64(forest.rep.shape[0])
-        key = np.take(st["group"], pt) * n_nodes + nodes
+        key = np.take(st.group, pt) * n_nodes + nodes
         ukey, inv = np.unique(key, return_inverse=True)
-        pos = np.searchsorted(st["keys"], ukey)
-        found = pos < st["keys"].size
-        found[found] = st["keys"][pos[found]] == ukey[found]
+        pos = np.searchsorted(st.keys, ukey)
+        found = pos < st.keys.size
+        found[found] = st.keys[pos[found]] == ukey[found]
         answer = np.zeros(ukey.size, bool)
-        answer[found] = st["vals"][pos[found]]
+        answer[found] = st.vals[pos[found]]
         new = np.flatnonzero(~found)
         if new.size:
             g, nd = np.divmod(ukey[new], n_nodes)
-            answer[new] = self._shafts(forest, np.take(st["lo"], g, axis=0), np.take(st["hi"], g, axis=0), nd)
-            keys = np.concatenate([st["keys"], ukey[new]])
-            vals = np.concatenate([st["vals"], answer[new]])
+            answer[new] = self._shafts(forest, np.take(st.lo, g, axis=0), np.take(st.hi, g, axis=0), nd)
+            keys = np.concatenate([st.keys, ukey[new]])
+            vals = np.concatenate([st.vals, answer[new]])
             order = np.argsort(keys, kind="stable")
-            st["keys"], st["vals"] = keys[order], vals[order]
+            st.keys, st.vals = keys[order], vals[order]
         empty = answer[inv.reshape(-1)]
         if self.point_fallback:
             # the group's shaft is not empty: the point's own (a point
             # alone in its group has had it already)
-            redo = np.flatnonzero(~empty & (np.take(st["size"], np.take(st["group"], pt)) > 1))
+            redo = np.flatnonzero(~empty & (np.take(st.size, np.take(st.group, pt)) > 1))
             if redo.size:
-                a = np.take(st["apex"], np.take(pt, redo), axis=0)
+                a = np.take(st.apex, np.take(pt, redo), axis=0)
                 empty[redo] = self._shafts(forest, a, a, np.take(nodes, redo))
         return empty

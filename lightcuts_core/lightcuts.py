@@ -184,6 +184,7 @@ def refine_cuts(points, forest: LightForest, scene, tracer, error: float = 0.02,
         f_node = np.tile(forest.roots, n_points).astype(np.int32)
     f_mgv = gather_mgv(forest, scene, points, f_pt, f_node, tracer, offset_scale, timer, stats_rays, n_points)
     point_cell = visibility.cell_of(points.position) if visibility is not None else None
+    shaft_groups = None  # (full_visibility: this batch's groups and proofs, made on first use)
     f_err = error_bounds(forest, points, f_pt, f_node, timer)
     if point_cell is not None:
         apply_invisibility(f_err, visibility, point_cell[f_pt], f_node)
@@ -239,7 +240,9 @@ def refine_cuts(points, forest: LightForest, scene, tracer, error: float = 0.02,
                           & (np.take(front[:, _MGV], cand, axis=0) > 0).any(axis=1))
                 test, lb = cand[useful], lb[useful]
                 if test.size:
-                    empty = full_visibility.prove(forest, points, f_pt[test], f_node[test])
+                    if shaft_groups is None:
+                        shaft_groups = full_visibility.shaft_groups(points)
+                    empty = full_visibility.prove(forest, shaft_groups, f_pt[test], f_node[test])
                     proven = test[empty]
                     front_i[proven, _VIS] = 1
                     f_err[proven] = np.maximum(f_err[proven] - lb[empty], 0)

@@ -132,6 +132,8 @@ class Scene:
     directional_irradiance: np.ndarray = dataclasses.field(default_factory=lambda: _empty(0, 3))
     world_color: np.ndarray = dataclasses.field(default_factory=lambda: _empty(3))
     mat_names: tuple = ()
+    # shading._light_table's packed light arrays, built on first use (not saved)
+    _light_tables: dict = dataclasses.field(default_factory=dict, init=False, repr=False, compare=False)
     # Indirect light (instant radiosity): the last n_vpl oriented lights are
     # virtual point lights; their G = cos / max(d^2, vpl_clamp^2)
     # (instant_radiosity.py, shading.eval_mg).

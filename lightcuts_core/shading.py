@@ -160,6 +160,8 @@ class ShadingPoints:
     _frame_n: np.ndarray | None = dataclasses.field(default=None, repr=False, compare=False)
     _frame_r: np.ndarray | None = dataclasses.field(default=None, repr=False, compare=False)
     _glossy: np.ndarray | None = dataclasses.field(default=None, repr=False, compare=False)
+    # eval_mg's per-point tables (_point_tables), built on first use
+    _mg_tables: tuple | None = dataclasses.field(default=None, repr=False, compare=False)
 
     _ARRAYS = ("position", "normal", "geo_normal", "wo", "diffuse", "specular", "exponent")
 
@@ -401,8 +403,9 @@ def _rows4(a: np.ndarray) -> np.ndarray:
 def _light_table(lights, names: tuple, width: int) -> np.ndarray:
     """(N, width) float32 table of the light arrays ``names`` side by side
     ((N,3) or (N,) each), zero-padded to a 16- or 32-byte row that np.take
-    moves with one fixed-size copy; cached on the lights object (rebuilt
-    when an attribute is replaced; not for a dict of arrays)."""
+    moves with one fixed-size copy; cached in the lights' own
+    ``_light_tables`` field (Scene has one; rebuilt when an array is
+    replaced; other light objects and dicts of arrays: not cached)."""
     arrays = tuple(_light_array(lights, name) for name in names)
 
     def build():
@@ -415,9 +418,9 @@ def _light_table(lights, names: tuple, width: int) -> np.ndarray:
             col += a.shape[1]
         return out
 
-    if isinstance(lights, dict) or not hasattr(lights, "__dict__"):
+    cache = getattr(lights, "_light_tables", None)
+    if cache is None:
         return build()
-    cache = lights.__dict__.setdefault("_light_table_cache", {})
     hit = cache.get(names)
     if hit is None or any(a is not b for a, b in zip(hit[0], arrays)):
         hit = cache[names] = (arrays, build())
@@ -429,7 +432,7 @@ def _point_tables(points: ShadingPoints):
     [position, shading normal, glossy flag, 0]; diffuse (P,4) rho_d / pi;
     glossy (P,8) [mirror direction, exponent, rho_s, 0]."""
     key = (points.position, points.normal, points.diffuse, points.specular, points.exponent)
-    cached = getattr(points, "_mg_tables", None)
+    cached = points._mg_tables
     if cached is None or any(a is not b for a, b in zip(cached[0], key)):
         n = points.position.shape[0]
         geo = np.zeros((n, 8), np.float32)

@@ -127,7 +127,9 @@ def test_light_table_cache_follows_replaced_arrays(case):
     rng, points, lights = case
     pt = rng.integers(0, len(points), 2000)
     light = rng.integers(0, 200, 2000)
+    lights._light_tables = {}  # (the cache field a Scene has)
     shading.eval_mg("omni", points, pt, lights, light)
+    assert lights._light_tables  # cached
     lights.omni_position = lights.omni_position + np.float32(0.25)
     assert_same_bits(shading.eval_mg("omni", points, pt, lights, light),
                      shading._eval_mg_general("omni", points, pt, lights, light))
