@@ -12,8 +12,8 @@ node's bounding box; x inside (or on) the box -> the bound is infinite.
     oriented     G_ub = cos_ub(emitter) / d_min^2
     directional  G_ub = 1
 
-Cosines over a box, "the box trick" (sec. 4.1, "Material term"; see
-shared/reference/LIGHTCUTS.md): transform the box into a frame whose z axis is
+Cosines over a box, "the box trick" (Walter et al. 2005, sec. 4.1,
+"Material term"): transform the box into a frame whose z axis is
 the axis of interest, take the bounding box [m, M] of the transformed box;
 if M_z <= 0 every cosine is <= 0, else
 

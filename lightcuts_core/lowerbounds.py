@@ -1,6 +1,6 @@
 """Lower bounds of M*G over every light of a light-tree node.
 
-The seed's extension 1.2 (seed sec. 3.1, "lower bounds"): when a node is
+Lower bounds (De Bodt & Dutre 2008, sec. 3.1, second problem): when a node is
 certainly fully visible from x (its shaft is empty, see shaft.py), the
 node's error is bounded by
 

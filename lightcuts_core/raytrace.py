@@ -1,8 +1,8 @@
 """Visibility through Embree (embreex): closest hits for camera rays and
 occlusion for shadow rays, in large batches.
 
-One ``EmbreeScene.run`` call traces on one core and releases the GIL
-(shared/reference/MEASURED.md), so a batch is split over a pool of threads.
+One ``EmbreeScene.run`` call traces on one core and releases the GIL, so a
+batch is split over a pool of threads.
 """
 
 from __future__ import annotations

@@ -33,7 +33,7 @@ def _ray_origins(points, offset_scale):
 
 def shadowed_mg(kind, points, pt, light, scene, tracer, offset_scale, timer, known_visible=None):
     """Pairs pt (E,), light (E,) of one light kind. known_visible (E,) bool:
-    pairs proven visible (an empty shaft, seed sec. 3.1) need no ray.
+    pairs proven visible (an empty shaft: De Bodt & Dutre 2008, sec. 3.1) need no ray.
 
     Returns mgv (E,3) float32 = M*G*V and the point index of every traced
     shadow ray (for per-pixel ray counts)."""

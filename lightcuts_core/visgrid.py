@@ -1,4 +1,4 @@
-"""Invisible clusters (seed section 3.1, first problem): a view-independent
+"""Invisible clusters (De Bodt & Dutre 2008, sec. 3.1, first problem): a view-independent
 visibility grid over the scene.
 
 The scene's bounds are discretised into a uniform grid of cells. For every

@@ -29,7 +29,7 @@ Point (``omni_*``, cos_half = -2, i.e. no cone)
   the centre (Cycles makes a sphere light: the same far field, ratio 0.99997
   at r = 0.1 m, 1 m away, soft falloff off; soft shadows and, with
   ``use_soft_falloff``, a dimmer near field, e.g. 0.9914 at r = 0.05 m in a
-  room -- see shared/reference/MEASURED.md -- are not reproduced).
+  room, measured against Cycles -- are not reproduced).
 Spot (``omni_*`` with a cone)
 - I = colour * P / (4 pi) inside the cone, the same as a point of that power
   (measured ratio 0.99997; normalize off x4 like the point light).

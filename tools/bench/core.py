@@ -14,7 +14,7 @@ rendered on a fixed, seeded subset of pixels and its time scaled by
 percentiles compare Lightcuts and the reference on the same pixels.
 
 Lightcuts renders with the defaults of RenderSettings (coherent block cuts,
-seed sec. 3.2) unless --no-block-cuts asks for a cut per pixel; the
+De Bodt & Dutre 2008, sec. 3.2) unless --no-block-cuts asks for a cut per pixel; the
 visibility grid is off (the reference has none).
 
 Targets (core issue): N = 4,000: average cut <= 160 and speedup >= 10x;
@@ -169,7 +169,7 @@ def main(argv=None) -> int:
     parser.add_argument("--repeat", type=int, default=1,
                         help="run Lightcuts and the reference in turn this many times (medians)")
     parser.add_argument("--block-cuts", action=argparse.BooleanOptionalAction, default=None,
-                        help="coherent block cuts (seed sec. 3.2; the default, as in RenderSettings); "
+                        help="coherent block cuts (De Bodt & Dutre 2008, sec. 3.2; the default, as in RenderSettings); "
                              "--no-block-cuts: a cut per pixel")
     parser.add_argument("--processes", action=argparse.BooleanOptionalAction, default=None,
                         help="tiles in worker processes (the default, as in RenderSettings); "

@@ -1,11 +1,10 @@
 """Cycles settings for comparisons against Lightcuts, a Lambert material
 both model alike, and RGB EXR files.
 
-The settings of shared/reference/MEASURED.md ("how to compare with Cycles
-fairly"): CPU, a fixed seed, no denoising, adaptive sampling, clamping or
+The settings of a fair comparison with Cycles: CPU, a fixed seed, no denoising, adaptive sampling, clamping or
 persistent data, and the Gaussian 0.01 px pixel filter, so each Cycles
 sample lands at the pixel centre like the Lightcuts engine's one sample per
-pixel. Shared by the benchmarks (bench_gi.py, bench_cycles.py) and the test
+pixel. Shared by the benchmarks (gi.py, cycles.py) and the test
 references (tests/addon/matched_scenes.py, tests/data/make_cycles_refs.py).
 """
 

@@ -1,4 +1,4 @@
-"""Benchmark of the seed's extensions against plain Lightcuts, in one run.
+"""Benchmark of the extensions of De Bodt & Dutre 2008 against plain Lightcuts, in one run.
 
     python -m tools.bench.extensions [--width 320 --height 240]
                                               [--ref-pixels 3000] [--scenes conference partitions]

@@ -11,7 +11,7 @@ indirect light (the auto VPL budget: 8 x the direct lights, at least 4,096;
 the indirect render (every light and every VPL, one shadow ray each) on a
 fixed, seeded pixel subset, its time scaled to the whole image (said on the
 line). Printed: cut mean and max, shadow rays per pixel, time, the ratios of
-indirect to direct (the seed measured about 2x for both at 8x the lights),
+indirect to direct (De Bodt & Dutre 2008 measured about 2x for both at 8x the lights),
 VPL count and generation time, the share of the indirect light the clamp
 removes, and the error percentiles against the reference.
 """

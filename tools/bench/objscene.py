@@ -200,7 +200,7 @@ def material_arrays(materials):
 # --------------------------------------------------------------------------
 # scene
 # --------------------------------------------------------------------------
-# Camera placed like the seed's figure 1: inside the room at its east end
+# Camera placed like Walter et al. 2005, figure 1: inside the room at its east end
 # (in front of the shaft at x > 8.8), at eye height, looking along the room's
 # length (-x) over the table (x 2.9..6.6, y 3.0..4.3) and chairs towards the
 # chalkboard wall. Blender axes, metres.
@@ -240,7 +240,7 @@ def load_conference(obj_path, fixtures_json_path, n_lights=4000, width=640, heig
     0.546 m troffers of radiance 1.55 W/(sr m^2) per channel, each converted
     with ``area_light_to_oriented`` into n_lights/24 stratified samples (the
     first n_lights % 24 fixtures get one more; ~167 each for 4000). Camera:
-    perspective, ``fov`` (60 deg), like the seed's figure 1 (CAMERA_EYE ->
+    perspective, ``fov`` (60 deg), like Walter et al. 2005, figure 1 (CAMERA_EYE ->
     CAMERA_TARGET)."""
     for p in (obj_path, fixtures_json_path):
         if not os.path.isfile(p):
