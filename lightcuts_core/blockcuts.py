@@ -28,13 +28,8 @@ a sub-slice of its parent's. Every point's cut sum (its radiance) is kept up
 to date at each refinement, exactly in float64 (LightForest.intensity64); its luminance is
 the running estimate that sets the thresholds.
 
-Measured (bench_extensions, 320x240, error 0.02): 4x4 blocks, coherence
-0.8 and no split by cut size render 15-40% faster than plain Lightcuts on
-the room, area-light room, partitions, conference and Cornell box (VPLs)
-scenes, for a 4-14% larger average cut, and 8-23% faster with the
-visibility grid than the grid alone; splitting by cut size (the former
-split_cut 128) costs more than the smaller cut saves, because a quadrant
-inherits its parent's cut size and splits again, down to single pixels.
+The defaults (4x4 blocks, coherence 0.8, split at cut 1000) and what they
+cost and save: docs/PERFORMANCE.md, "Extensions" (``make bench-extensions``).
 """
 
 from __future__ import annotations

@@ -36,14 +36,10 @@ class CutResult:
 # point's threshold is refined in the next round without a bound of its own,
 # for up to LAZY_DEPTH levels below the last node bounded exactly (deeper,
 # the inherited bound has lost the geometric terms' tightening and would
-# refine nodes that meet the threshold). Exact bounds decide only for the
-# few children near the threshold: on the benchmark room (N = 4,000) 96% of
-# the children bounded exactly were refined anyway. Measured at 320x240,
-# error 0.02, N = 4,000, against LAZY_DEPTH = 0 (off): point-light room
-# exact bounds -41%, cut +0.25%, shadow rays +0.15%; partitions -37%,
-# +0.82%, +0.04%. Not below oriented nodes: a child's cone often culls
-# what its parent's does not, and lazy children were refined instead
-# (conference direct light: cut +3%; with VPLs +25%).
+# refine nodes that meet the threshold): exact bounds then decide only for
+# the few children near the threshold. Not below oriented nodes: a child's
+# cone often culls what its parent's does not, and lazy children would be
+# refined instead. What it saves: docs/PERFORMANCE.md, "Lazy bounds".
 LAZY_FACTOR = np.float32(2.0)
 LAZY_DEPTH = 2
 
