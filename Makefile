@@ -6,7 +6,7 @@ STAMP := $(VENV)/.deps-stamp
 OUT := out
 
 .PHONY: venv test render render-core bench bench-extensions bench-bounds bench-indirect bench-workers \
-	bench-shafts bench-visgrid bench-lighttree bench-cycles bench-gi bench-export extension check-images clean
+	bench-shafts bench-visgrid bench-lighttree bench-cycles bench-gi bench-export bench-viewport extension check-images clean
 
 venv: $(STAMP)
 
@@ -65,6 +65,9 @@ bench-gi: $(STAMP)               # indirect light against Cycles on the conferen
 
 bench-export: $(STAMP)           # the add-on's scene export time (bpy)
 	$(PY) -m tools.bench.export
+
+bench-viewport: $(STAMP)         # the viewport's first and full image after a light move (bpy)
+	$(PY) tools/bench/bench_viewport.py
 
 # Installable extension zips, one per platform, into dist/.
 extension: $(STAMP)
