@@ -6,7 +6,7 @@ STAMP := $(VENV)/.deps-stamp
 OUT := out
 
 .PHONY: venv test render render-core bench bench-extensions bench-bounds bench-indirect bench-workers \
-	bench-shafts bench-visgrid bench-lighttree bench-cycles bench-gi bench-export bench-viewport extension check-images clean
+	bench-shafts bench-visgrid bench-lighttree bench-cycles bench-gi bench-export bench-viewport bench-dof bench-textures extension check-images clean
 
 venv: $(STAMP)
 
@@ -68,6 +68,12 @@ bench-export: $(STAMP)           # the add-on's scene export time (bpy)
 
 bench-viewport: $(STAMP)         # the viewport's first and full image after a light move (bpy)
 	$(PY) tools/bench/bench_viewport.py
+
+bench-dof: $(STAMP)              # depth of field's cost per sample
+	$(PY) tools/bench/bench_dof.py
+
+bench-textures: $(STAMP)         # per-hit materials' (textures, normal maps) cost
+	$(PY) tools/bench/bench_textures.py
 
 # Installable extension zips, one per platform, into dist/.
 extension: $(STAMP)
