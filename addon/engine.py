@@ -9,7 +9,8 @@ import traceback
 import bpy
 import numpy as np
 
-from .passes import EXTRA_PASSES, aovs_needed, enabled_passes, mist_settings, pass_pixels
+from .passes import (EXTRA_PASSES, aovs_needed, cryptomatte_metadata, enabled_passes, mist_settings,
+                     pass_pixels)
 
 # What the last render did (read by the command line tool and the tests):
 # stats, reports, the exported scene and the core's result.
@@ -131,6 +132,8 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
         self._border = _border_rect(scene, width, height)
         layer_name = depsgraph.view_layer.name
         pass_names = ["Combined"] + [p.name for p in enabled_passes(depsgraph.view_layer)]
+        # EXR header fields written with the final image (Cryptomatte manifests)
+        self._stamp = cryptomatte_metadata(lc_scene, layer_name, enabled_passes(depsgraph.view_layer))
         n_lights = lc_scene.n_lights
         t_render = time.perf_counter()
 
@@ -168,6 +171,7 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
             self._report('WARNING', message)
 
         self._write(result, layer_name, pass_names, width, height, None)
+        self._write_metadata()
         stats = dict(getattr(result, "stats", {}) or {})
         cut = _cut_mean(result)
         stats.setdefault("lights", n_lights)
@@ -182,6 +186,16 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
         self.update_progress(1.0)
         self.update_stats("", _stats_line(n_lights, cut, elapsed, stats)
                           + (" | cancelled" if LAST_RENDER["cancelled"] else ""))
+
+    def _write_metadata(self):
+        """The EXR header fields (Cryptomatte manifests) on the engine's
+        render result, as Cycles writes them (``get_result``)."""
+        stamp = getattr(self, "_stamp", None)
+        if not stamp:
+            return
+        render_result = self.get_result()
+        for key, value in stamp.items():
+            render_result.stamp_data_add_field(key, value)
 
     def _fail(self, message: str):
         LAST_RENDER["error"] = message

@@ -26,6 +26,7 @@ class PassDef:
     # uses it; False: a BoolProperty on view_layer.lightcuts.
     blender_toggle: bool = False
     aov: str = ""  # the core AOV it needs (lightcuts_core.aovs), "" for none
+    first_channel: int = 0  # where its channels start in the field's last axis
 
 
 EXTRA_PASSES = (
@@ -60,7 +61,24 @@ EXTRA_PASSES = (
             "Shading normal in camera space (the Denoise node's Normal)", True, "denoising_normal"),
     PassDef("Denoising Albedo", "cycles.denoising_store_passes", 3, "RGB", 'COLOR', "aovs.albedo",
             "Surface albedo (the Denoise node's Albedo)", True, "albedo"),
-)
+) + tuple(
+    # Cryptomatte (lightcuts_core.cryptomatte): 6 ranks, 2 (ID, coverage) pairs per layer
+    PassDef(f"Crypto{kind}{layer:02d}", f"use_pass_cryptomatte_{kind.lower()}", 4, "rgba", 'COLOR',
+            f"aovs.crypto_{kind.lower()}", f"Cryptomatte {kind} ranks {2 * layer} and {2 * layer + 1}",
+            True, f"crypto_{kind.lower()}", 4 * layer)
+    for kind in ("Object", "Material") for layer in range(3))
+
+
+def cryptomatte_metadata(scene_lc, view_layer_name: str, passes) -> dict:
+    """The EXR header fields of the Cryptomatte layers among ``passes``
+    (lightcuts_core.cryptomatte.metadata), for the exported scene."""
+    from lightcuts_core.aovs import crypto_names
+    from lightcuts_core.cryptomatte import metadata
+    out = {}
+    for aov in dict.fromkeys(p.aov for p in passes if p.aov.startswith("crypto_")):
+        kind = "Object" if aov == "crypto_object" else "Material"
+        out.update(metadata(f"{view_layer_name}.Crypto{kind}", crypto_names(scene_lc, aov)))
+    return out
 
 
 def toggle_owner(view_layer, pdef: PassDef):
@@ -132,6 +150,8 @@ def pass_pixels(result, name: str, y0: int = 0, y1: int | None = None,
         if pdef.field == "error_bound":  # finite: capped (lightcuts_core.output.ERROR_BOUND_CAP)
             from lightcuts_core.output import cap_error_bound
             out = cap_error_bound(out)
-        if pdef.channels == 1 and out.ndim == 3:
-            out = out[..., 0]
+        if out.ndim == 3:
+            out = out[..., pdef.first_channel:pdef.first_channel + pdef.channels]
+            if pdef.channels == 1:
+                out = out[..., 0]
     return np.ascontiguousarray(out[::-1]).ravel()

@@ -120,6 +120,8 @@ class LIGHTCUTS_VIEWLAYER_PT_passes(LightcutsPanel, bpy.types.Panel):
                 continue
             drawn.add(p.prop)
             text = "Denoising Data" if p.prop.endswith("denoising_store_passes") else p.name
+            if p.name.startswith("Crypto"):
+                text = f"Cryptomatte {p.name[6:-2]}"
             col.prop(owner, attr, text=text)
 
 

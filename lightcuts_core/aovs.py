@@ -16,6 +16,7 @@ are (H,W,C) float32 images (row 0 at the top), the others None.
 | ``material_index`` | Material Index | the material's pass index | 0 |
 | ``albedo`` | Denoising Albedo | ``rho_d + rho_s`` (a Diffuse BSDF: its colour) | the background colour |
 | ``denoising_normal`` | Denoising Normal | the shading normal in camera space (x right, y up, z forward) | 0 |
+| ``crypto_object``, ``crypto_material`` | CryptoObject00-02, CryptoMaterial00-02 | 6 (ID, coverage) pairs (cryptomatte.py) | no pair |
 
 Mist falloff exponents are Blender's: QUADRATIC 2, LINEAR 1,
 INVERSE_QUADRATIC 0.5. With several samples per pixel, the depth,
@@ -33,7 +34,10 @@ import numpy as np
 
 # name -> channels
 AOV_CHANNELS = {"depth": 1, "mist": 1, "normal": 3, "position": 3, "object_index": 1,
-                "material_index": 1, "albedo": 3, "denoising_normal": 3}
+                "material_index": 1, "albedo": 3, "denoising_normal": 3,
+                # Cryptomatte (cryptomatte.py): CRYPTO_LEVELS (ID, coverage) pairs
+                "crypto_object": 12, "crypto_material": 12}
+CRYPTO_LEVELS = 6
 # taken from the pixel's first sample (the others: filter-weighted mean)
 FIRST_SAMPLE = ("depth", "position", "object_index", "material_index")
 # Cycles' depth of a camera ray that hits nothing
@@ -62,6 +66,10 @@ class AOVImages:
     material_index: np.ndarray | None = None
     albedo: np.ndarray | None = None
     denoising_normal: np.ndarray | None = None
+    # (H,W,12): CRYPTO_LEVELS (ID, coverage) pairs by falling coverage of the
+    # objects (scene.object_names) / materials (scene.mat_names)
+    crypto_object: np.ndarray | None = None
+    crypto_material: np.ndarray | None = None
 
 
 def check_names(names) -> tuple:
@@ -118,6 +126,13 @@ def sample_aovs(scene, names, hit: np.ndarray, n_samples: int, tri: np.ndarray, 
         elif name == "albedo":
             values[:] = scene.world_color
             values[hit] = np.clip(points.diffuse.astype(np.float64) + points.specular, 0.0, 1.0)
+        elif name in ("crypto_object", "crypto_material"):
+            # the index of the name each sample hit (-1: a miss), ranked in resolve_aovs
+            values = np.full((n_samples, 1), -1.0)
+            if name == "crypto_object":
+                values[hit, 0] = 0 if scene.tri_object is None else scene.tri_object[tri]
+            else:
+                values[hit, 0] = scene.tri_material[tri]
         elif name == "denoising_normal":
             n = points.normal.astype(np.float64)
             values[hit] = np.stack([n @ right, n @ up, n @ forward], axis=1)
@@ -125,8 +140,15 @@ def sample_aovs(scene, names, hit: np.ndarray, n_samples: int, tri: np.ndarray, 
     return out
 
 
+def crypto_names(scene, name: str) -> tuple:
+    """The names a Cryptomatte AOV ranks: the scene's objects or materials."""
+    if name == "crypto_object":
+        return tuple(scene.object_names) or ("",)
+    return tuple(scene.mat_names) or tuple(f"material{i}" for i in range(scene.mat_diffuse.shape[0]))
+
+
 def resolve_aovs(samples: dict, xs: np.ndarray, ys: np.ndarray, spp: int, weights: np.ndarray,
-                 shape: tuple) -> AOVImages:
+                 shape: tuple, scene=None) -> AOVImages:
     """Per-pixel images from per-sample values (samples ordered pixel by
     pixel, spp each; xs, ys (Q,) the pixels, weights (Q*spp,) the filter
     weights, shape (H, W))."""
@@ -136,7 +158,13 @@ def resolve_aovs(samples: dict, xs: np.ndarray, ys: np.ndarray, spp: int, weight
     for name, values in samples.items():
         c = values.shape[1]
         v = values.reshape(-1, spp, c)
-        if name in FIRST_SAMPLE:
+        if name.startswith("crypto_"):
+            from .cryptomatte import name_id, rank_coverage
+            ids = np.array([name_id(n) for n in crypto_names(scene, name)], np.float32)
+            pixel = rank_coverage(values[:, 0].astype(np.int64), weights, spp, ids,
+                                  CRYPTO_LEVELS).reshape(-1, 2 * CRYPTO_LEVELS)
+            c = pixel.shape[1]
+        elif name in FIRST_SAMPLE:
             pixel = v[:, 0]
         else:
             pixel = (v * wgt[..., None]).sum(1) / norm

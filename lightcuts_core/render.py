@@ -435,7 +435,7 @@ class Renderer:
             from .aovs import resolve_aovs, sample_aovs
             with timer("camera_rays"):
                 result.aovs = resolve_aovs(sample_aovs(scene, settings.aovs, hit, n_samples, hits.tri[hit], points,
-                                                       settings.mist), xs, ys, spp, weights, (h, w))
+                                                       settings.mist), xs, ys, spp, weights, (h, w), scene)
 
         # Tiles: runs of equal tile id; the shading points of a tile are the
         # hits among its samples (hit is sorted, samples are in tile order).

@@ -33,7 +33,8 @@ from __future__ import annotations
 
 # Blender passes (view_layer attribute -> pass name) that Lightcuts does not
 # produce (those it produces are in passes.py: Depth, Mist, Position, Normal,
-# Object Index, Material Index, Denoising Data but its Denoising Depth).
+# Object Index, Material Index, Denoising Data but its Denoising Depth,
+# Cryptomatte Object and Material).
 UNSUPPORTED_PASSES = (
     ("use_pass_vector", "Vector"),
     ("use_pass_uv", "UV"),
@@ -53,8 +54,6 @@ UNSUPPORTED_PASSES = (
     ("use_pass_environment", "Environment"),
     ("use_pass_ambient_occlusion", "Ambient Occlusion"),
     ("use_pass_shadow", "Shadow"),
-    ("use_pass_cryptomatte_object", "Cryptomatte Object"),
-    ("use_pass_cryptomatte_material", "Cryptomatte Material"),
     ("use_pass_cryptomatte_asset", "Cryptomatte Asset"),
 )
 # view_layer.cycles attribute -> pass name
@@ -123,6 +122,10 @@ def _view_layer_settings(view_layer, produced: set, warnings):
     for prop, label in UNSUPPORTED_PASSES:
         if getattr(view_layer, prop, False) and label not in produced:
             warnings.append(f"View layer '{name}': the {label} pass is not produced by Lightcuts")
+    if (view_layer.use_pass_cryptomatte_object or view_layer.use_pass_cryptomatte_material) and \
+            view_layer.pass_cryptomatte_depth != 6:
+        warnings.append(f"View layer '{name}': Cryptomatte Levels {view_layer.pass_cryptomatte_depth} is not "
+                        "supported; writing 6 levels")
     cycles = getattr(view_layer, "cycles", None)
     for prop, label in UNSUPPORTED_CYCLES_PASSES:
         if cycles is not None and getattr(cycles, prop, False) and label not in produced:

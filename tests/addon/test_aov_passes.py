@@ -1,5 +1,5 @@
 """Blender's data passes (Depth, Mist, Position, Normal, Object Index,
-Material Index, Denoising Normal and Albedo) rendered by the Lightcuts
+Material Index, Denoising Normal and Albedo, Cryptomatte) rendered by the Lightcuts
 engine equal Cycles 5.0.1's for the same scene and camera, pixel by pixel
 (one sample at the pixel centre; tests/data/make_pass_refs.py)."""
 
@@ -19,7 +19,9 @@ from test_passes import read_multilayer_exr
 
 # pass -> channels
 PASSES = {"Depth": "Z", "Mist": "Z", "Position": "XYZ", "Normal": "XYZ", "Object Index": "X",
-          "Material Index": "X", "Denoising Normal": "XYZ", "Denoising Albedo": "RGB"}
+          "Material Index": "X", "Denoising Normal": "XYZ", "Denoising Albedo": "RGB",
+          # Cryptomatte ranks 0 and 1 (ID, coverage): one sample, so coverage 1 and rank 1 empty
+          "CryptoObject00": "rgba", "CryptoMaterial00": "rgba"}
 
 
 def _pass(channels, name, chans):
@@ -79,7 +81,7 @@ def test_pass_equals_cycles_at_pixel_centres(rendered, name):
     scale = {"Depth": 10.0, "Position": 5.0}.get(name, 1.0)
     print(f"{camera} {name}: max |diff| {err.max():.3g}, 99th percentile {np.percentile(err, 99):.3g} "
           f"over {same.sum()} px")
-    if name in ("Object Index", "Material Index"):
+    if name in ("Object Index", "Material Index", "CryptoObject00", "CryptoMaterial00"):
         assert err.max() == 0
     else:
         # float precision (measured: 99th percentile <= 2.6e-6, max <= 1.5e-5)
@@ -125,3 +127,75 @@ def test_denoise_node_runs_with_the_guides(addon, tmp_path):
     assert not np.array_equal(guided, raw)          # the denoiser ran
     assert not np.array_equal(guided, unguided)     # and used the guides
     assert abs(guided.mean() / raw.mean() - 1) < 0.02
+
+
+def _cryptomatte_matte(tmp_path, layer, matte_id):
+    """The Matte of Blender's Cryptomatte node (source: the render) for
+    ``matte_id`` on ``layer``, and the engine's record; the render's
+    multilayer EXR is written too (for its metadata)."""
+    scene = pass_scenes.build_pass_scene()
+    scene.render.engine = "LIGHTCUTS"
+    layer_settings = bpy.context.view_layer
+    layer_settings.use_pass_cryptomatte_object = True
+    layer_settings.use_pass_cryptomatte_material = True
+    tree = bpy.data.node_groups.new("Compositing", "CompositorNodeTree")
+    scene.compositing_node_group = tree
+    tree.interface.new_socket("Image", in_out="OUTPUT", socket_type="NodeSocketColor")
+    crypto = tree.nodes.new("CompositorNodeCryptomatteV2")
+    crypto.scene = scene
+    crypto.source = 'RENDER'
+    crypto.layer_name = f"ViewLayer.{layer}"
+    crypto.matte_id = matte_id
+    output = tree.nodes.new("NodeGroupOutput")
+    tree.links.new(crypto.outputs["Matte"], output.inputs[0])
+    settings = scene.render.image_settings
+    settings.file_format = "OPEN_EXR"
+    settings.color_depth = "32"
+    path = tmp_path / f"matte_{layer}.exr"
+    scene.render.filepath = str(path)
+    bpy.ops.render.render(write_still=True)
+    from lightcuts_addon import engine
+    record = engine.LAST_RENDER
+    assert record["error"] is None, record["reports"]
+    assert not [m for level, m in record["reports"] if "Cryptomatte" in m], record["reports"]
+    return oiio.ImageBuf(str(path)).get_pixels(oiio.FLOAT)[..., 0], record
+
+
+@pytest.mark.parametrize("layer,name,index_field,index", [
+    ("CryptoObject", "BoxA", "object_pass_index", 2),
+    ("CryptoObject", "Sphere", "object_pass_index", 7),
+    ("CryptoMaterial", "SphereMat", "mat_pass_index", 9),
+])
+def test_cryptomatte_node_picks_the_pixels_of_one_name(addon, tmp_path, layer, name, index_field, index):
+    """Blender's Cryptomatte node reads the engine's Cryptomatte layers and
+    manifest: the matte of a name is exactly its pixels (one pixel-centre
+    sample: coverage 1), i.e. the pixels of its pass index."""
+    matte, record = _cryptomatte_matte(tmp_path, layer, name)
+    from lightcuts_core.render import RenderSettings, render
+    aov = "object_index" if index_field == "object_pass_index" else "material_index"
+    ids = getattr(render(record["scene"], RenderSettings(aovs=(aov,), error=0.0, processes=False)).aovs, aov)
+    want = (ids[..., 0] == index).astype(np.float32)
+    assert want.sum() > 50
+    np.testing.assert_array_equal(matte, want)
+
+
+def test_cryptomatte_metadata_in_the_multilayer_exr(addon, tmp_path):
+    scene = pass_scenes.build_pass_scene()
+    scene.render.engine = "LIGHTCUTS"
+    bpy.context.view_layer.use_pass_cryptomatte_object = True
+    settings = scene.render.image_settings
+    settings.media_type = "MULTI_LAYER_IMAGE"
+    settings.file_format = "OPEN_EXR_MULTILAYER"
+    settings.color_depth = "32"
+    path = tmp_path / "crypto.exr"
+    scene.render.filepath = str(path)
+    bpy.ops.render.render(write_still=True)
+    import json
+    from lightcuts_core.cryptomatte import layer_key, name_hash
+    spec = oiio.ImageInput.open(str(path)).spec()
+    prefix = f"cryptomatte/{layer_key('ViewLayer.CryptoObject')}/"
+    assert spec.get_string_attribute(prefix + "name") == "ViewLayer.CryptoObject"
+    manifest = json.loads(spec.get_string_attribute(prefix + "manifest"))
+    assert manifest["BoxA"] == f"{name_hash('BoxA'):08x}" and "Floor" in manifest
+    channels = read_multilayer_exr(path)
+    assert {"ViewLayer.CryptoObject00.r", "ViewLayer.CryptoObject02.a"} <= set(channels)

@@ -19,7 +19,8 @@ from tools.bench.cycles_reference import diffuse_material  # noqa: E402
 
 # Blender view-layer toggles of the data passes
 PASS_TOGGLES = ("use_pass_z", "use_pass_mist", "use_pass_normal", "use_pass_position", "use_pass_uv",
-                "use_pass_object_index", "use_pass_material_index")
+                "use_pass_object_index", "use_pass_material_index", "use_pass_cryptomatte_object",
+                "use_pass_cryptomatte_material")
 OBJECT_INDEX = {"Floor": 1, "BoxA": 2, "BoxB": 3, "Sphere": 7}
 MATERIAL_INDEX = {"Floor": 4, "BoxA": 5, "BoxB": 0, "SphereMat": 9}
 MIST = dict(start=3.0, depth=5.0, falloff="QUADRATIC")
