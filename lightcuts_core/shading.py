@@ -320,50 +320,59 @@ def material_term(points: ShadingPoints, point_idx, wi: np.ndarray, diffuse_only
     return scale_rows(m, cos_i)
 
 
-def bump_shadowing(smooth_normal: np.ndarray, normal: np.ndarray, wi: np.ndarray):
+def bump_table(points: "ShadingPoints") -> np.ndarray:
+    """(P,8) float32 per point: [smooth normal ns (3), alpha^2, cos_sn =
+    ns.n, 0, 0, 0] for bump_shadowing (cached on the batch); alpha^2 =
+    clamp(tan^2(angle(ns, n)) / 8, 0, 1), 0 where the point is not mapped."""
+    cached = getattr(points, "_bump_t", None)
+    if cached is not None and cached.shape[0] == points.normal.shape[0]:
+        return cached
+    n = points.normal.shape[0]
+    t = np.zeros((n, 8), np.float32)
+    ns = points.smooth_normal
+    t[:, 0:3] = ns
+    cos_sn = _dot(ns, points.normal)
+    t[:, 4] = cos_sn
+    cos_d2 = np.maximum(cos_sn * cos_sn, np.float32(1e-12))
+    # alpha^2 = clamp(0.125 (1 / cos_d^2 - 1), 0, 1)
+    t[:, 3] = np.clip(np.float32(0.125) * (1 / cos_d2 - 1), 0, 1)
+    t[~points.mapped, 3] = 0
+    points._bump_t = t
+    return t
+
+
+def bump_shadowing(rows: np.ndarray, wx: np.ndarray, wy: np.ndarray, wz: np.ndarray):
     """Cycles' bump shadowing term (Conty Estevez, Lecocq & Stein 2019, "A
     microfacet-based shadowing function to solve the bump terminator
-    problem") for R pairs: ns the smooth normal, n the mapped one, wi the
-    direction to the light. Returns (g (R,) for the diffuse lobe, valid (R,)
-    for the glossy one), both in [0, 1]:
+    problem") for R pairs: ``rows`` (R,8) their points' bump_table rows,
+    (wx, wy, wz) the unit directions to the lights. Returns (g (R,) for the
+    diffuse lobe, valid (R,) for the glossy one), in [0, 1]:
 
-        valid = (ns.wi)(ns.n)(n.wi) >= 0
-        alpha^2 = clamp(tan^2(angle(ns, n)) / 8, 0, 1)
-        g = 1 / (1 + (sqrt(1 + alpha^2 tan^2(angle(ns, wi))) - 1) / 2)   (GGX's G1)
-    """
-    cos_si = _dot(smooth_normal, wi)
-    cos_sn = _dot(smooth_normal, normal)
-    cos_ni = _dot(normal, wi)
-    valid = ((cos_si * cos_sn * cos_ni) >= 0).astype(np.float32)
-    cos_i = np.abs(cos_si)
-    cos_d = np.abs(cos_sn)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        alpha2 = np.clip(np.float32(0.125) * (1 / np.maximum(cos_d * cos_d, 1e-12) - 1), 0, 1)
-        tan2 = 1 / np.maximum(cos_i * cos_i, 1e-12) - 1
-        g = 1 / (1 + np.float32(0.5) * (np.sqrt(1 + alpha2 * tan2) - 1))
-    g = np.where((cos_d >= 1) | (cos_i >= 1), np.float32(1), g)
-    g = np.where(cos_i < 1e-6, np.float32(0), g)
-    return (g * valid).astype(np.float32), valid
+        valid = (ns.wi)(ns.n) >= 0   (where n.wi > 0; elsewhere M = 0 anyway)
+        g = valid / (1 + (sqrt(1 + alpha^2 tan^2(angle(ns, wi))) - 1) / 2)   (GGX's G1)
+
+    1 for points that are not mapped (alpha^2 = 0, ns = n)."""
+    cos_si = rows[:, 0] * wx
+    cos_si += rows[:, 1] * wy
+    cos_si += rows[:, 2] * wz
+    valid = ((cos_si * rows[:, 4]) >= 0).astype(np.float32)
+    c2 = np.maximum(cos_si * cos_si, np.float32(1e-12))
+    tan2 = 1 / c2 - 1
+    g = 1 / (1 + np.float32(0.5) * (np.sqrt(1 + rows[:, 3] * tan2) - 1))
+    g[np.abs(cos_si) < 1e-6] = 0
+    g *= valid
+    return g, valid
 
 
 def _bump_terms(points: ShadingPoints, point_idx, wi):
-    """(g (R,), valid (R,)) of bump_shadowing for the R pairs, 1 where the
-    point is not mapped; (None, None) when no point is."""
+    """(g (R,), valid (R,)) of bump_shadowing for the R pairs; (None, None)
+    when no point is mapped."""
     mapped = points.mapped
     if mapped is None or not mapped.any():
         return None, None
-    rows_mapped = take(mapped, point_idx)
-    r = np.flatnonzero(rows_mapped)
-    n_pairs = wi.shape[0]
-    g = np.ones(n_pairs, np.float32)
-    valid = np.ones(n_pairs, np.float32)
-    if r.size:
-        pts = r if point_idx is None else np.take(point_idx, r)
-        gr, vr = bump_shadowing(np.take(points.smooth_normal, pts, axis=0), np.take(points.normal, pts, axis=0),
-                                np.take(wi, r, axis=0))
-        g[r] = gr
-        valid[r] = vr
-    return g, valid
+    rows = take(bump_table(points), point_idx)
+    return bump_shadowing(rows, np.ascontiguousarray(wi[:, 0]), np.ascontiguousarray(wi[:, 1]),
+                          np.ascontiguousarray(wi[:, 2]))
 
 
 def smoothstep01(t: np.ndarray) -> np.ndarray:
@@ -616,11 +625,11 @@ def _eval_mg_block(points, point_idx, fl, light_idx, mg, wi, dist):
     # are proved for it): (rho_d / pi [+ lobe]) * cos_i * G
     dp = diff_t if point_idx is None else np.take(diff_t, point_idx, axis=0)
     gb = valid = None
-    if points.smooth_normal is not None:
-        idx = point_idx if point_idx is not None else (np.arange(sl.start or 0, sl.stop) if sl is not None else None)
-        gb, valid = _bump_terms(points, idx, np.stack([wx, wy, wz], axis=1))
-        if gb is not None:
-            dp = dp * gb[:, None]  # the diffuse lobe weighted by the bump shadowing term
+    if points.smooth_normal is not None and points.mapped.any():
+        bt = bump_table(points)
+        rows = bt[sl] if point_idx is None else np.take(bt, point_idx, axis=0)
+        gb, valid = bump_shadowing(rows, wx, wy, wz)
+        dp = dp * gb[:, None]  # the diffuse lobe weighted by the bump shadowing term
     for c in range(3):
         np.multiply(dp[:, c], cos_i, out=mg[:, c])
     if glossy_t is not None:

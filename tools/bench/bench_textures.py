@@ -11,7 +11,7 @@ overhead (issue 13's target: <= 15%).
 Both renders use the same settings (block cuts, visibility grid off so no
 cache is involved, worker processes off: the shading points are made in
 this process either way). The times are the render's wall times, best of
---repeat.
+--repeat, the two scenes interleaved (the machine's load drifts).
 """
 
 from __future__ import annotations
@@ -131,9 +131,16 @@ def main(argv=None):
     args = ap.parse_args(argv)
     settings = RenderSettings(visibility_grid=False, processes=False)
     plain = testscenes.room_with_point_lights(args.lights, args.width, args.height)
-    t_plain, s_plain, r_plain = timed_render(plain, settings, args.repeat)
     tex = textured(testscenes.room_with_point_lights(args.lights, args.width, args.height))
-    t_tex, s_tex, r_tex = timed_render(tex, settings, args.repeat)
+    # interleaved (plain, textured, plain, ...): the machine's load drifts
+    best = {}
+    for _ in range(args.repeat):
+        for name, scene in (("plain", plain), ("textured", tex)):
+            t, spent, result = timed_render(scene, settings, 1)
+            if name not in best or t < best[name][0]:
+                best[name] = (t, spent, result)
+    t_plain, s_plain, r_plain = best["plain"]
+    t_tex, s_tex, r_tex = best["textured"]
     overhead = (t_tex - t_plain) / t_plain
     print(f"{args.width}x{args.height}, {args.lights} lights: plain colours {t_plain:.2f} s "
           f"(surfaces {s_plain:.3f} s), textured + normal-mapped + nodes {t_tex:.2f} s "
