@@ -35,24 +35,59 @@ from .passes import EXTRA_PASSES
 ENGINE = "LIGHTCUTS"
 
 
+# Blender's frame range (MINAFRAME, MAXAFRAME): scene.frame_set clamps beyond it.
+MIN_FRAME, MAX_FRAME = -1048574, 1048574
+
+
 def parse_frames(text: str) -> list[int]:
-    """'1-10', '3', '1,3,5-7' -> sorted unique frame numbers."""
+    """'1-10', '3', '1,3,5-7' -> sorted unique frame numbers, each within
+    Blender's range [MIN_FRAME, MAX_FRAME] (ValueError otherwise)."""
     frames: set[int] = set()
     for part in text.split(","):
         part = part.strip()
         if not part:
             continue
-        if "-" in part[1:]:
-            i = part.index("-", 1)
-            a, b = int(part[:i]), int(part[i + 1:])
-            if b < a:
-                raise ValueError(f"frame range {part!r} ends before it starts")
-            frames.update(range(a, b + 1))
-        else:
-            frames.add(int(part))
+        try:
+            if "-" in part[1:]:
+                i = part.index("-", 1)
+                a, b = int(part[:i]), int(part[i + 1:])
+            else:
+                a = b = int(part)
+        except ValueError:
+            raise ValueError(f"{part!r} is not a frame number or a range like 1-10") from None
+        if b < a:
+            raise ValueError(f"frame range {part!r} ends before it starts")
+        if a < MIN_FRAME or b > MAX_FRAME:
+            raise ValueError(f"{part!r} is outside Blender's frames [{MIN_FRAME}, {MAX_FRAME}]")
+        frames.update(range(a, b + 1))
     if not frames:
         raise ValueError("no frames given")
     return sorted(frames)
+
+
+def _int_in(low: int, high: int):
+    """argparse type: an integer in [low, high] (a usage error otherwise)."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"must lie in [{low}, {high}], got {value}")
+        return value
+    return parse
+
+
+def _float_in(low: float, high: float):
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        if not low <= value <= high:  # (NaN fails too)
+            raise argparse.ArgumentTypeError(f"must lie in [{low:g}, {high:g}], got {text}")
+        return value
+    return parse
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -63,13 +98,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("blend", help="the .blend file")
     p.add_argument("-o", "--output", required=True, help="output directory")
     p.add_argument("--frames", help="frames to render, e.g. 1-10 or 1,5,7-9 (default: the current frame)")
-    p.add_argument("--error", type=float, help=f"error threshold (default: the file's, {S.default('error')})")
-    p.add_argument("--max-cut", type=int, help=f"maximum cut size (default: the file's, {S.default('max_cut')})")
-    p.add_argument("--spp", type=int, help="samples per pixel")
-    p.add_argument("--threads", type=int, help="render threads (0 = all cores)")
+    p.add_argument("--error", type=_float_in(0.0, 1.0), help=f"error threshold (default: the file's, {S.default('error')})")
+    p.add_argument("--max-cut", type=_int_in(1, 1 << 30), help=f"maximum cut size (default: the file's, {S.default('max_cut')})")
+    p.add_argument("--spp", type=_int_in(1, 4096), help="samples per pixel")
+    p.add_argument("--threads", type=_int_in(0, 1024), help="render threads (0 = all cores)")
     p.add_argument("--processes", choices=("on", "off"),
                    help="tiles in worker processes, one per thread (default: the file's, on)")
-    p.add_argument("--resolution-percentage", type=int, help="override the resolution percentage")
+    p.add_argument("--resolution-percentage", type=_int_in(1, 32767), help="override the resolution percentage")
     p.add_argument("--phases", action="store_true", help="also print the time of every phase")
     p.add_argument("--block-cuts", choices=("on", "off"),
                    help="coherent block cuts (De Bodt & Dutre 2008, sec. 3.2; default: the file's, on in "
@@ -82,8 +117,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "file's, on)")
     p.add_argument("--indirect", choices=("on", "off"),
                    help="indirect light by VPLs (default: the file's, off)")
-    p.add_argument("--vpl-budget", type=int, help="VPLs to deposit (0 = 8 x the direct lights, at least 4096)")
-    p.add_argument("--bounces", type=int, help=f"diffuse bounces of the indirect light (default: the file's, "
+    p.add_argument("--vpl-budget", type=_int_in(0, 4194304), help="VPLs to deposit (0 = 8 x the direct lights, at least 4096)")
+    p.add_argument("--bounces", type=_int_in(1, 32), help=f"diffuse bounces of the indirect light (default: the file's, "
                         f"{S.default('indirect_bounces')})")
     return p
 
@@ -284,7 +319,7 @@ def render_frames(args) -> int:
     _set_exr(scene)
 
     try:
-        frames = parse_frames(args.frames) if args.frames else [scene.frame_current]
+        frames = parse_frames(args.frames) if args.frames is not None else [scene.frame_current]
     except ValueError as exc:
         return _fail(f"--frames: {exc}")
     stem = os.path.splitext(os.path.basename(blend))[0]
@@ -343,6 +378,11 @@ def render_frames(args) -> int:
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
+    if args.frames is not None:  # (before Blender loads the file)
+        try:
+            parse_frames(args.frames)
+        except ValueError as exc:
+            return _fail(f"--frames: {exc}")
     _install_signal_handlers()
     _SIGNAL["number"] = None
     _STATE.clear()

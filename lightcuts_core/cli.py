@@ -35,9 +35,14 @@ def render_command(args) -> int:
     except SceneError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    if args.width or args.height:
-        scene.width = args.width or scene.width
-        scene.height = args.height or scene.height
+    if args.width is not None or args.height is not None:
+        scene.width = args.width if args.width is not None else scene.width
+        scene.height = args.height if args.height is not None else scene.height
+        try:
+            scene.validate()
+        except SceneError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
     settings = RenderSettings(error=args.error, max_cut=args.max_cut, spp=args.spp,
                               threads=args.threads, processes=args.processes, seed=args.seed,
                               reference=args.reference,
@@ -51,12 +56,25 @@ def render_command(args) -> int:
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    renderer = Renderer(scene, threads=settings.threads, seed=settings.seed)
+    from .memory import NotEnoughMemory
     try:
-        progress = None if args.quiet else _progress_bar(sys.stderr)
-        result = renderer.render(settings, progress=progress)
-    finally:
-        renderer.close()
+        renderer = Renderer(scene, threads=settings.threads, seed=settings.seed)
+        try:
+            progress = None if args.quiet else _progress_bar(sys.stderr)
+            result = renderer.render(settings, progress=progress)
+        finally:
+            renderer.close()
+    except KeyboardInterrupt:
+        print("\ninterrupted: nothing written", file=sys.stderr)
+        return 130
+    except (NotEnoughMemory, MemoryError) as exc:
+        print(f"\nerror: not enough memory: {exc or 'an allocation failed'}", file=sys.stderr)
+        return 1
+    except Exception as exc:  # one line, never a traceback (LIGHTCUTS_DEBUG=1 prints it)
+        if os.environ.get("LIGHTCUTS_DEBUG"):
+            raise
+        print(f"\nerror: the render failed: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return 1
     for message in result.warnings:
         print(f"warning: {message}", file=sys.stderr)
     try:
@@ -70,6 +88,31 @@ def render_command(args) -> int:
     return 0
 
 
+def _int_at_least(low: int, high: int = 1 << 20):
+    """argparse type: an integer in [low, high] (a clear usage error, not a traceback)."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"must lie in [{low}, {high}], got {value}")
+        return value
+    return parse
+
+
+def _finite_float(low: float = 0.0):
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        if not (value >= low and value < float("inf")):
+            raise argparse.ArgumentTypeError(f"must be a finite number >= {low:g}, got {text}")
+        return value
+    return parse
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m lightcuts_core",
                                      description="Lightcuts many-light renderer (core).")
@@ -78,17 +121,17 @@ def main(argv=None) -> int:
     r.add_argument("scene", help="scene file (.npz written by lightcuts_core.scene.save_scene)")
     r.add_argument("-o", "--output", required=True, help="output EXR path (a PNG is written beside it)")
     S = RenderSettings  # the defaults and ranges (settings.py)
-    r.add_argument("--error", type=float, default=S.default("error"),
+    r.add_argument("--error", type=_finite_float(), default=S.default("error"),
                    help="relative error threshold (default %(default)s)")
-    r.add_argument("--max-cut", type=int, default=S.default("max_cut"),
+    r.add_argument("--max-cut", type=_int_at_least(1, 1 << 30), default=S.default("max_cut"),
                    help="largest cut per shading point (default %(default)s)")
-    r.add_argument("--spp", type=int, default=S.default("spp"),
+    r.add_argument("--spp", type=_int_at_least(1, 4096), default=S.default("spp"),
                    help="camera samples per pixel (default %(default)s: pixel centre)")
     r.add_argument("--reference", action="store_true", help="exact render: every light, every shadow ray")
     r.add_argument("--block-cuts", action=argparse.BooleanOptionalAction, default=S.default("block_cuts"),
                    help="coherent block cuts (De Bodt & Dutre 2008, sec. 3.2) instead of a cut per shading "
                         "point (on by default; --no-block-cuts turns them off)")
-    r.add_argument("--block-size", type=int, default=S.default("block_size"),
+    r.add_argument("--block-size", type=_int_at_least(1, 4096), default=S.default("block_size"),
                    help="block side in pixels for block cuts (default %(default)s)")
     r.add_argument("--visibility-grid", action=argparse.BooleanOptionalAction,
                    default=S.default("visibility_grid"),
@@ -99,18 +142,18 @@ def main(argv=None) -> int:
                         "2008, sec. 3.1); they work with per-pixel cuts: block cuts are then off")
     r.add_argument("--indirect", action="store_true",
                    help="indirect light: VPLs by instant radiosity, cut like the other lights")
-    r.add_argument("--vpls", type=int, default=S.default("vpl_count"),
+    r.add_argument("--vpls", type=_int_at_least(0, 1 << 30), default=S.default("vpl_count"),
                    help="VPL budget (default %(default)s: 8 x the lights, at least 4096)")
-    r.add_argument("--bounces", type=int, default=S.default("indirect_bounces"),
+    r.add_argument("--bounces", type=_int_at_least(1, 1000), default=S.default("indirect_bounces"),
                    help="diffuse bounces of the indirect light (default %(default)s)")
-    r.add_argument("--vpl-clamp", type=float, default=S.default("vpl_clamp"),
+    r.add_argument("--vpl-clamp", type=_finite_float(), default=S.default("vpl_clamp"),
                    help="VPL clamp distance in metres (default %(default)s: 2%% of the scene diagonal)")
-    r.add_argument("--threads", type=int, default=S.default("threads"), help="worker threads (default: all cores)")
+    r.add_argument("--threads", type=_int_at_least(1, 1024), default=S.default("threads"), help="worker threads (default: all cores)")
     r.add_argument("--processes", action=argparse.BooleanOptionalAction, default=S.default("processes"),
                    help="tiles in one worker process per thread (default); --no-processes: threads")
     r.add_argument("--seed", type=int, default=S.default("seed"))
-    r.add_argument("--width", type=int, default=None)
-    r.add_argument("--height", type=int, default=None)
+    r.add_argument("--width", type=_int_at_least(1, 65536), default=None)
+    r.add_argument("--height", type=_int_at_least(1, 65536), default=None)
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     if args.command == "render":

@@ -21,6 +21,7 @@ from .shading import ShadingPoints, luminance
 from .shadow import shadow_offset
 from .surface import SurfaceHit, evaluate_surface
 from .timing import PhaseTimer, merge_timings
+from . import memory as _memory
 from . import workers as _workers
 
 PHASES = ("bvh_build", "tree_build", "vpl_generation", "preprocess", "camera_rays", "cut_selection",
@@ -184,6 +185,7 @@ class Renderer:
         self.timings: dict = {}
         timer = PhaseTimer(self.timings)
         with timer("bvh_build"):
+            _memory.check_bvh(scene.n_triangles, self.threads)  # (Embree would crash, not fail)
             self.tracer = Tracer(scene.tri_vertices, threads=self.threads)
             self.tri_normal_geo = face_normals(scene.tri_vertices)
         with timer("tree_build"):
@@ -360,6 +362,8 @@ class Renderer:
         render only those pixels (the others stay 0), e.g. for a reference on a
         fixed pixel subset."""
         settings, notes = (settings or RenderSettings()).resolve()
+        _memory.check_pixels(self.scene.width, self.scene.height, settings.spp,
+                             None if pixels is None else len(pixels))
         t_start = time.perf_counter()
         try:
             # (VPL tracing and the visibility preprocess can take long: Esc

@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import zipfile
 
 import numpy as np
 
@@ -21,6 +22,12 @@ LIGHT_KINDS = ("omni", "oriented", "directional")
 
 SCENE_FORMAT = "lightcuts-scene"
 SCENE_VERSION = 1
+
+
+# Range limits of finite values (Scene._validate_ranges): the renderer works
+# in float32, where squared distances overflow from ~1e19 m.
+MAX_COORDINATE = 1e12    # metres from the origin (7 times the Sun-Earth distance)
+MAX_EMISSION = 1e20      # W/sr, W/m^2 per light; radiance of the world
 
 
 class SceneError(ValueError):
@@ -318,6 +325,7 @@ class Scene:
         if abs(np.linalg.det(rot)) < 1e-12:
             raise SceneError("camera_to_world: the camera matrix is singular")
         self._validate_camera_matrices()
+        self._validate_ranges()
         return self
 
     def _validate_objects(self) -> None:
@@ -419,6 +427,33 @@ class Scene:
             parsed.append(prog)
         self.programs = parsed if any(p is not None for p in parsed) else []
 
+    def _validate_ranges(self) -> None:
+        """Values that are finite but that float32 arithmetic cannot render:
+        coordinates beyond MAX_COORDINATE (squared distances overflow: from
+        ~1e19 m the light tree's bounds become inf and the image silently
+        wrong), emission beyond MAX_EMISSION, clipping, all-degenerate
+        geometry (nothing to hit: a black image)."""
+        for name in ("tri_vertices", "omni_position", "oriented_position"):
+            arr = getattr(self, name)
+            if arr.size and np.abs(arr).max() > MAX_COORDINATE:
+                bad = np.unravel_index(int(np.argmax(np.abs(arr))), arr.shape)
+                raise SceneError(f"{name}: coordinate {float(arr[bad]):.3g} at index {tuple(int(i) for i in bad)} "
+                                 f"is beyond +-{MAX_COORDINATE:.0e} m (move the scene nearer the origin)")
+        if np.abs(self.camera_to_world[:3, 3]).max() > MAX_COORDINATE:
+            raise SceneError(f"camera_to_world: the camera is beyond +-{MAX_COORDINATE:.0e} m")
+        for name in ("omni_intensity", "oriented_intensity", "directional_irradiance", "world_color"):
+            arr = getattr(self, name)
+            if arr.size and arr.max() > MAX_EMISSION:
+                raise SceneError(f"{name}: {float(arr.max()):.3g} is beyond {MAX_EMISSION:.0e} "
+                                 "(float32 sums of light would overflow)")
+        if not 0 <= self.clip_start < self.clip_end:
+            raise SceneError(f"clip_start/clip_end: need 0 <= clip_start < clip_end, got "
+                             f"{self.clip_start:g} and {self.clip_end:g} (nothing would be visible)")
+        v = self.tri_vertices
+        area2 = np.einsum("ij,ij->i", *(2 * [np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])]))
+        if not np.any(area2 > 0):
+            raise SceneError(f"tri_vertices: all {self.n_triangles} triangles are degenerate (zero area)")
+
     # -- degenerate geometry -----------------------------------------------
     def drop_degenerate_triangles(self) -> int:
         """Remove zero-area triangles in place; returns how many were removed."""
@@ -487,8 +522,73 @@ def save_scene(path: str | os.PathLike, scene: Scene) -> None:
     np.savez_compressed(path, **data)
 
 
+# deflate expands at most ~1032:1: a member whose header claims more bytes
+# than this times its compressed size is damaged (or crafted to exhaust memory)
+_MAX_DEFLATE_RATIO = 1100
+
+
+def _check_npz_headers(path) -> None:
+    """Read only the headers of a scene .npz (SceneError if wrong): each
+    member a .npy array of a plain dtype (no objects), its claimed size
+    within what the member's compressed bytes can hold, scalar fields of
+    shape (), array fields with their number of dimensions. Nothing big is
+    allocated, whatever the headers claim."""
+    try:
+        zf = zipfile.ZipFile(path)
+    except FileNotFoundError:
+        raise SceneError(f"{path}: no such scene file") from None
+    except IsADirectoryError:
+        raise SceneError(f"{path}: is a folder, not a scene file") from None
+    except (zipfile.BadZipFile, OSError, ValueError) as exc:
+        raise SceneError(f"{path}: not a scene file ({exc or 'not a zip archive'})") from None
+    scalars = set(_SCALAR_FIELDS) | set(_OPTIONAL_SCALARS) | {"format", "version"}
+    file_size = os.path.getsize(path)
+    with zf:
+        for info in zf.infolist():
+            name = info.filename[:-4] if info.filename.endswith(".npy") else info.filename
+            try:
+                with zf.open(info) as f:
+                    version = np.lib.format.read_magic(f)
+                    if version == (1, 0):
+                        shape, _, dtype = np.lib.format.read_array_header_1_0(f)
+                    elif version == (2, 0):
+                        shape, _, dtype = np.lib.format.read_array_header_2_0(f)
+                    else:
+                        raise ValueError(f"unknown .npy version {version}")
+            except SceneError:
+                raise
+            except Exception as exc:  # zlib.error, BadZipFile, ValueError, EOFError ...
+                raise SceneError(f"{path}: damaged scene file, field {name!r} ({type(exc).__name__}: "
+                                 f"{exc})") from None
+            if dtype.hasobject or dtype.kind not in "biufU":
+                raise SceneError(f"{name}: dtype {dtype} is not allowed in a scene file (numbers or text only)")
+            nbytes = int(np.prod(shape, dtype=np.float64)) * dtype.itemsize
+            room = info.compress_size if info.compress_type == zipfile.ZIP_STORED else \
+                _MAX_DEFLATE_RATIO * info.compress_size + 4096
+            if nbytes > room or nbytes > info.file_size or info.compress_size > file_size:
+                raise SceneError(f"{name}: damaged scene file: its header claims shape {shape} ({nbytes:.3g} "
+                                 f"bytes) in {info.compress_size} bytes of data")
+            if name in scalars and shape != ():
+                raise SceneError(f"{name}: expected a single value, got an array of shape {shape}")
+            if name in _ARRAY_FIELDS and len(shape) != len(_ARRAY_FIELDS[name][1]):
+                pattern = _ARRAY_FIELDS[name][1]
+                raise SceneError(f"{name}: expected {len(pattern)} dimensions {_fmt(pattern)}, got shape {shape}")
+
+
 def load_scene(path: str | os.PathLike) -> Scene:
-    """Read and validate a scene written by save_scene."""
+    """Read and validate a scene written by save_scene. The headers are
+    checked first (_check_npz_headers); a file that is truncated, empty,
+    bit-flipped or holds the wrong kind of data is a SceneError."""
+    _check_npz_headers(path)
+    try:
+        return _load_checked(path)
+    except SceneError:
+        raise
+    except Exception as exc:  # zlib.error, BadZipFile (CRC), EOFError, ValueError ...
+        raise SceneError(f"{path}: damaged scene file ({type(exc).__name__}: {exc})") from None
+
+
+def _load_checked(path) -> Scene:
     try:
         npz = np.load(path, allow_pickle=False)
     except FileNotFoundError:

@@ -85,6 +85,7 @@ import numpy as np
 
 from lightcuts_core import conversions
 from lightcuts_core.shading import LUMINANCE64
+from lightcuts_core.scene import MAX_COORDINATE
 
 
 # fewest samples an area light or a soft sun gets
@@ -203,6 +204,13 @@ def export_lights(depsgraph, light_budget: int, seed: int):
         # copy now: the instance iterator reuses its matrix
         matrix = np.array(inst.matrix_world, dtype=np.float64)
         name = _instance_name(inst, ob)
+        if not np.all(np.isfinite(matrix)):  # (else the core names only 'oriented_position (i, 0)')
+            warnings.append(f"Light {name}: its transform contains NaN or infinite values; skipped")
+            continue
+        if np.abs(matrix[:3, 3]).max() > MAX_COORDINATE:
+            warnings.append(f"Light {name}: its location {tuple(float(f'{c:.3g}') for c in matrix[:3, 3])} is "
+                            f"beyond +-{MAX_COORDINATE:.0e} m from the origin (float32 cannot render it); skipped")
+            continue
         colour = light_colour(light)
         power = light_power(light)
         if not (power > 0) or not np.all(np.isfinite(colour)) or not (colour.max() > 0):

@@ -133,3 +133,18 @@ def test_indirect_light_without_any_vpl_is_a_warning(empty_scene, capfd):
     assert message is None and record["error"] is None
     assert record["stats"]["vpls"] == 0
     assert any("no VPLs" in m for level, m in record["reports"] if level == 'WARNING'), record["reports"]
+
+
+@pytest.mark.parametrize("location", [(float("nan"), 0, 0), (1e30, 0, 0)])
+def test_bad_light_location_named_by_its_object(empty_scene, capfd, location):
+    """A NaN location (before: the core's 'oriented_position (2023, 0)') or
+    one beyond what float32 renders (before: a silently wrong image): the
+    light is skipped with a warning that names it, the others render."""
+    basic_scene(empty_scene)
+    bad = add_point_light(empty_scene, name="Broken")
+    bad.location = location
+    record, message = render_error(capfd)
+    assert message is None and record["error"] is None
+    warnings = [m for level, m in record["reports"] if level == 'WARNING']
+    assert any("'Broken'" in m and "skipped" in m for m in warnings), warnings
+    assert record["scene"].n_lights == 1

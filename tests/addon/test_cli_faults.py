@@ -123,3 +123,20 @@ def test_interrupt_stops_the_batch_without_partial_files(blend_file, tmp_path, s
     # (the tiles stop within ~1 s; the camera-ray phase before them is not
     # interruptible, hence the margin on a loaded machine)
     assert stopped_in < 60, stopped_in
+
+
+@pytest.mark.parametrize("args, expect", [
+    (["--frames", "2000000"], "outside Blender's frames"),
+    (["--frames", "1-100000000"], "outside Blender's frames"),
+    (["--frames", ""], "no frames given"),
+    (["--frames", "x-3"], "not a frame number"),
+    (["--threads", "-2"], "--threads: must lie in"),
+    (["--spp", "0"], "--spp: must lie in"),
+    (["--error", "nan"], "--error: must lie in"),
+    (["--resolution-percentage", "0"], "--resolution-percentage: must lie in"),
+])
+def test_bad_arguments_are_clear_errors(blend_file, tmp_path, args, expect):
+    proc = run_cli(blend_file, "-o", tmp_path / "out", *args, timeout=120)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert expect in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
+    assert not (tmp_path / "out").exists()  # refused before anything rendered or was created

@@ -297,3 +297,141 @@ def test_pool_clean_after_any_exception(error):
     expected = Renderer(small, threads=1).render(RenderSettings(threads=1, tile_size=8, visibility_grid=False))
     assert got.stats["workers"] == "2 processes" and not got.warnings
     np.testing.assert_array_equal(got.radiance, expected.radiance)
+
+
+# -- damaged and hostile scene files -------------------------------------------
+
+def _members(path):
+    import zipfile
+    with zipfile.ZipFile(path) as zf:
+        return {i.filename: zf.read(i) for i in zf.infolist()}
+
+
+def _write_members(path, members):
+    import zipfile
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as zf:
+        for name, data in members.items():
+            zf.writestr(name, data)
+
+
+def _huge_header(path):
+    """tri_vertices' header claims (2e8, 3, 3) float32 = 1.8e9 floats (6.7
+    GiB) in a few bytes of data."""
+    import io
+    members = _members(path)
+    buf = io.BytesIO()
+    np.lib.format.write_array_header_1_0(buf, {"descr": "<f4", "fortran_order": False,
+                                               "shape": (200_000_000, 3, 3)})
+    members["tri_vertices.npy"] = buf.getvalue() + b"\0" * 4096
+    _write_members(path, members)
+
+
+def _replace(path, name, array):
+    import io
+    members = _members(path)
+    buf = io.BytesIO()
+    np.lib.format.write_array(buf, np.asarray(array), allow_pickle=True)
+    members[f"{name}.npy"] = buf.getvalue()
+    _write_members(path, members)
+
+
+def _flip(path):
+    raw = bytearray(open(path, "rb").read())
+    for k in range(len(raw) // 3, len(raw) // 3 + 16):
+        raw[k] ^= 0xFF
+    open(path, "wb").write(bytes(raw))
+
+
+def _scene_with(**changes):
+    import dataclasses
+    return dataclasses.replace(testscenes.tiny_scene(24, 18), **changes)
+
+
+BAD_FILES = {
+    "huge_header": (_huge_header, "header claims"),
+    "truncated": (lambda p: open(p, "r+b").truncate(os.path.getsize(p) // 2), "scene file"),
+    "empty": (lambda p: open(p, "wb").close(), "not a scene file"),
+    "bit_flip": (_flip, "scene file"),
+    "object_array": (lambda p: _replace(p, "tri_material", np.array([0, 1, 2, 0, 1, 2], object)), "dtype object"),
+    "array_width": (lambda p: _replace(p, "width", np.array([24, 24])), "width: expected a single value"),
+    "array_version": (lambda p: _replace(p, "version", np.array([1, 1])), "version: expected a single value"),
+    "text_vertices": (lambda p: _replace(p, "tri_vertices", np.full((6, 3, 3), "x")), "tri_vertices"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_FILES))
+def test_damaged_scene_file_is_a_scene_error(scene_file, case):
+    from lightcuts_core.scene import SceneError, load_scene
+    damage, expect = BAD_FILES[case]
+    damage(scene_file)
+    with pytest.raises(SceneError, match=expect):
+        load_scene(scene_file)
+
+
+def test_huge_header_allocates_nothing(scene_file, tmp_path):
+    """Under a 1.5 GiB address-space limit (the 6.7 GiB the header claims
+    cannot be allocated): a clear error, exit 2."""
+    _huge_header(scene_file)
+
+    def limit():
+        resource.setrlimit(resource.RLIMIT_AS, (3 << 29, 3 << 29))
+    proc = subprocess.run([sys.executable, "-m", "lightcuts_core", *_render_args(scene_file, tmp_path / "o.exr")],
+                          capture_output=True, text=True, timeout=120, preexec_fn=limit)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
+    assert "header claims" in proc.stderr and proc.stderr.count("\n") == 1
+
+
+BAD_SCENES = {
+    "vertex_3e38": (lambda: _scene_with(tri_vertices=np.where(
+        np.arange(6)[:, None, None] == 0, np.float32(3e38), testscenes.tiny_scene().tri_vertices)),
+        "tri_vertices: coordinate 3e\\+38"),
+    "all_degenerate": (lambda: _scene_with(tri_vertices=np.zeros((6, 3, 3), np.float32)),
+                       "all 6 triangles are degenerate"),
+    "clip_start_beyond_end": (lambda: _scene_with(clip_start=10.0, clip_end=1.0), "clip_start < clip_end"),
+    "light_at_1e30": (lambda: _scene_with(omni_position=np.float32([[1e30, 0, 0]])), "omni_position: coordinate 1e\\+30"),
+    "intensity_3e38": (lambda: _scene_with(omni_intensity=np.float32([[3e38, 0, 0]])), "omni_intensity"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_SCENES))
+def test_scene_that_would_render_silently_wrong_is_refused(case):
+    from lightcuts_core.scene import SceneError
+    make, expect = BAD_SCENES[case]
+    with pytest.raises(SceneError, match=expect):
+        make().validate()
+
+
+@pytest.mark.parametrize("flag, value, expect", [
+    ("--width", "-5", "--width: must lie in"), ("--width", "0", "--width: must lie in"),
+    ("--height", "", "expected an integer"), ("--threads", "-2", "--threads: must lie in"),
+    ("--spp", "0", "--spp: must lie in"), ("--error", "nan", "--error: must be a finite number")])
+def test_core_cli_arguments_are_clear_errors(scene_file, tmp_path, flag, value, expect):
+    proc = core_cli(*_render_args(scene_file, tmp_path / "o.exr")[:-2], flag, value, timeout=60)
+    assert proc.returncode == 2 and expect in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
+
+
+def test_resolution_beyond_memory_is_refused_before_rendering(scene_file, tmp_path):
+    proc = core_cli(*_render_args(scene_file, tmp_path / "o.exr", "--width", "16384", "--height", "16384"),
+                    timeout=60)
+    assert proc.returncode == 1 and "Traceback" not in proc.stderr, proc.stderr
+    assert "not enough memory" in proc.stderr and "16384x16384" in proc.stderr
+    assert not (tmp_path / "o.exr").exists()
+
+
+def test_address_space_limit_is_a_clear_error_not_a_crash(tmp_path):
+    """Under `ulimit -v` Embree would die in its scene build (a segfault):
+    the BVH estimate refuses first, with a message."""
+    from lightcuts_core import memory
+    from lightcuts_core.raytrace import Tracer  # noqa: F401  (the imports' memory counted)
+    code = ("import resource, sys\n"
+            "from lightcuts_core import testscenes, memory\n"
+            "from lightcuts_core.render import Renderer\n"
+            "scene = testscenes.tiny_scene(8, 6)\n"
+            "resource.setrlimit(resource.RLIMIT_AS, (memory._vm_size() + (200 << 20),) * 2)\n"
+            "try:\n"
+            "    Renderer(scene, threads=2)\n"
+            "except memory.NotEnoughMemory as exc:\n"
+            "    print('refused:', exc); sys.exit(3)\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 3, (proc.returncode, proc.stdout, proc.stderr)
+    assert "address space" in proc.stdout and "ulimit -v" in proc.stdout

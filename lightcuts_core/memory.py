@@ -1,0 +1,102 @@
+"""Memory a render needs, checked before it is allocated.
+
+Embree does not report an allocation that fails (embreex does not check the
+device's error): under an address-space limit (``ulimit -v``) or with too
+little memory the process dies inside Embree's scene build, which in
+Blender loses the user's unsaved work. So the render estimates what it is
+about to allocate and refuses with ``NotEnoughMemory`` (a MemoryError with a
+clear message) when that is more than what is left:
+
+- the BVH: ``BVH_BYTES_PER_TRIANGLE`` per triangle (workers.py, measured as
+  the process's RSS after a Tracer), plus, against an address-space limit,
+  Embree's reservations: ``EMBREE_BASE_BYTES`` + ``EMBREE_BYTES_PER_THREAD``
+  per thread (measured: the virtual size grew by 344 MB for 2 threads after
+  the first rays, 2k to 2M triangles);
+- the per-pixel buffers: ``SAMPLE_BYTES`` per camera sample (the camera
+  rays, hits, shading points and per-sample results; about 350 B measured).
+
+"What is left" is the smaller of the memory available to new allocations
+(Linux ``MemAvailable``) and, under ``RLIMIT_AS``, the limit minus the
+process's current virtual size. Where neither can be read nothing is
+refused. Worker processes have their own check (workers.check_memory: they
+fall back to threads).
+"""
+
+from __future__ import annotations
+
+import os
+
+SAMPLE_BYTES = 350
+EMBREE_BASE_BYTES = 256 << 20
+EMBREE_BYTES_PER_THREAD = 64 << 20
+BASE_BYTES = 64 << 20   # headroom for numpy temporaries beside the estimate
+
+
+class NotEnoughMemory(MemoryError):
+    """A render that would need more memory than is left; the message says
+    how much, for what, and what to lower."""
+
+
+def _vm_size() -> int | None:
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmSize:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return None
+
+
+def address_space_left() -> int | None:
+    """Bytes left under RLIMIT_AS (``ulimit -v``), None without a limit."""
+    try:
+        import resource
+        soft, _ = resource.getrlimit(resource.RLIMIT_AS)
+    except (ImportError, OSError, ValueError):
+        return None
+    if soft == resource.RLIM_INFINITY or soft < 0:
+        return None
+    used = _vm_size()
+    return None if used is None else soft - used
+
+
+def available_bytes() -> int | None:
+    """MemAvailable (workers.available_memory)."""
+    from .workers import available_memory
+    return available_memory()
+
+
+def _gib(n: float) -> str:
+    return f"{n / 2**30:.2f} GiB"
+
+
+def check(resident: int, virtual: int, what: str, advice: str) -> None:
+    """NotEnoughMemory when ``resident`` bytes exceed the available memory or
+    ``virtual`` bytes (resident + reservations) the address space left."""
+    free = available_bytes()
+    if free is not None and resident + BASE_BYTES > free:
+        raise NotEnoughMemory(f"{what} needs about {_gib(resident)}, but only {_gib(free)} of memory "
+                              f"is available; {advice}")
+    left = address_space_left()
+    if left is not None and virtual + BASE_BYTES > left:
+        raise NotEnoughMemory(f"{what} needs about {_gib(virtual)} of address space, but only {_gib(left)} "
+                              f"are left under the process's limit (ulimit -v); {advice}")
+
+
+def check_bvh(n_triangles: int, threads: int) -> None:
+    """Before building Embree's BVH of ``n_triangles`` for ``threads``."""
+    from .workers import BVH_BYTES_PER_TRIANGLE
+    resident = BVH_BYTES_PER_TRIANGLE * int(n_triangles)
+    virtual = resident + EMBREE_BASE_BYTES + EMBREE_BYTES_PER_THREAD * max(int(threads), 1)
+    check(resident, virtual, f"the ray-tracing BVH of {n_triangles:,} triangles",
+          "simplify the scene or free memory")
+
+
+def check_pixels(width: int, height: int, spp: int, n_pixels: int | None = None) -> None:
+    """Before the per-pixel buffers of a width x height x spp render
+    (n_pixels: the pixels rendered, when only a region is)."""
+    n = int(width) * int(height) if n_pixels is None else int(n_pixels)
+    need = SAMPLE_BYTES * n * max(int(spp), 1)
+    check(need, need, f"a {width}x{height} render with {spp} sample{'s' if spp > 1 else ''} per pixel",
+          "lower the resolution or the samples per pixel")
