@@ -20,7 +20,7 @@ How it works (``LightcutsRenderEngine.view_update`` / ``view_draw`` call
   re-exports the geometry (and rebuilds the BVH). Changes to the Lightcuts
   settings restart with the new settings.
 - Rendering happens in ``lightcuts_core.progressive.ProgressiveSession``'s
-  thread, never in Blender's main thread: passes of 1/8, 1/4, 1/2 and full
+  thread, never in Blender's main thread: passes of 1/16, 1/4 and full
   resolution, each drawn as soon as it is ready (the session calls
   ``engine.tag_redraw`` from its thread; Blender redraws the region), with
   the viewport's own settings (``scene.lightcuts.viewport_*``: a larger error

@@ -1,8 +1,9 @@
 """Progressive rendering for interactive views (Blender's viewport).
 
 A ``ProgressiveSession`` renders one scene through one camera in a
-background thread as a sequence of passes of increasing resolution: every
-``stride``-th pixel of the view first (an image of ceil(W/s) x ceil(H/s)
+background thread as a sequence of passes of increasing resolution
+(DEFAULT_STRIDES: 1/16, 1/4, then full): every ``stride``-th pixel of the
+view first (an image of ceil(W/s) x ceil(H/s)
 pixels through the same camera, so the whole view appears at once), then
 finer strides, the last pass at full resolution (stride 1). Each finished
 pass replaces ``latest``; ``on_pass(pass_)`` is called from the session's
@@ -45,9 +46,12 @@ import numpy as np
 from .render import RenderSettings, Renderer
 from .scene import Scene, with_camera
 
-# Coarse to fine; the first pass of the conference room at 960x540
-# (tools/bench/bench_viewport.py) takes ~0.1 s at stride 8.
-DEFAULT_STRIDES = (8, 4, 2, 1)
+# Coarse to fine. tools/bench/bench_viewport.py, the conference room at
+# 960x540 after a light move (a loaded machine): first image 10.1 s with
+# strides (8, 4, 2, 1), 4.3 s with (16, 4, 1), 3.2 s with (32, 8, 2, 1)
+# (there the light forest's rebuild and each render's fixed costs dominate);
+# (16, 4, 1) renders 1.07 x the full image's pixels in all, (8, 4, 2, 1) 1.33 x.
+DEFAULT_STRIDES = (16, 4, 1)
 # Pixels rendered per call of Renderer.render (one band of tile rows).
 BAND_PIXELS = 1 << 15
 

@@ -253,7 +253,7 @@ def test_incremental_updates(addon, empty_scene):
     vp = _Viewport(empty_scene)
     try:
         first = vp.final()
-        assert vp.redraws >= 4  # one per pass (8, 4, 2, 1)
+        assert vp.redraws >= len(vp.state.session.strides)  # one per pass
         np.testing.assert_array_equal(first.image[..., :3], _expected(vp))
         stats, counts = vp.state.session.stats, vp.state.export.counts
         assert (stats["bvh_builds"], counts["geometry"], counts["lights"]) == (1, 1, 1), (stats, counts)

@@ -196,7 +196,7 @@ def test_camera_change_restarts(room):
         assert session.stop(timeout=5)
 
 
-def test_stop_within_half_a_second():
+def test_stop_within_a_tile():
     big = testscenes.room_with_point_lights(200, 320, 240)
     session = ProgressiveSession(big, SETTINGS, strides=(16, 1)).start()
     first = session.wait(lambda p: True, timeout=120)
@@ -205,7 +205,10 @@ def test_stop_within_half_a_second():
     assert session.alive and session.latest.stride == 16
     t0 = time.perf_counter()
     assert session.stop(timeout=2.0)
-    assert time.perf_counter() - t0 < 0.5
+    # The thread waits for the tiles running in its 2 threads: 0.1-0.3 s on a
+    # machine at load ~10, up to 0.6 s at load 17-27 (five developers' test
+    # suites on 2 cores); the pass itself would take > 10 s.
+    assert time.perf_counter() - t0 < 1.0
 
 
 def test_change_while_rendering_cancels_the_pass():

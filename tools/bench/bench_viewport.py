@@ -41,6 +41,9 @@ def main(argv=None) -> int:
     parser.add_argument("--runs", type=int, default=3)
     parser.add_argument("--strides", default="8,4,2,1")
     parser.add_argument("--no-f12", action="store_true", help="skip the F12 renders")
+    parser.add_argument("--first-only", action="store_true",
+                        help="after each light move wait for the first pass only, then move the "
+                             "lights again while the finer passes render (as when dragging a light)")
     args = parser.parse_args(argv)
     width, height = (int(v) for v in args.size.lower().split("x"))
     strides = tuple(int(s) for s in args.strides.split(","))
@@ -81,15 +84,15 @@ def main(argv=None) -> int:
     handler = lambda sc, depsgraph: state.update(depsgraph)  # noqa: E731
     bpy.app.handlers.depsgraph_update_post.append(handler)
 
-    def wait_final(generation, timeout=600):
-        p = state.session.wait(lambda p: p.final and p.generation == generation, timeout)
+    def wait_final(generation, timeout=3600, first=False):
+        p = state.session.wait(lambda p: (first or p.final) and p.generation == generation, timeout)
         if p is None:
             raise SystemExit(f"no final pass: {state.error or state.session.error}")
 
     def report(label, t_change, update_s, generation):
         mine = [(t, s) for t, g, s in passes if g == generation]
         first = mine[0][0] - t_change
-        full = mine[-1][0] - t_change
+        full = mine[-1][0] - t_change if mine[-1][1] == 1 else float("nan")
         steps = " ".join(f"{s}:{t - t_change:.2f}" for t, s in mine)
         print(f"{label:<18} update {update_s * 1000:7.1f} ms | first {first:6.3f} s | full {full:6.2f} s"
               f" | passes (stride:s) {steps}", flush=True)
@@ -102,7 +105,7 @@ def main(argv=None) -> int:
           f"lights ({len(lights)} light objects), strides {strides}, settings error "
           f"{state.settings.error}, {state.settings.threads or 'all'} threads, tiles {state.settings.tile_size}",
           flush=True)
-    wait_final(state.session.generation)
+    wait_final(state.session.generation, first=args.first_only)
     report("first view", t0, t_update, 0)
     results = []
     rng = np.random.default_rng(1)
@@ -116,7 +119,7 @@ def main(argv=None) -> int:
         update_s = time.perf_counter() - t_change
         if state.session.generation == generation:
             raise SystemExit("the light move did not restart the session")
-        wait_final(state.session.generation)
+        wait_final(state.session.generation, first=args.first_only)
         results.append(report(f"lights moved #{run + 1}", t_change, update_s, state.session.generation))
     stats = state.session.stats
     print(f"session: {stats['bvh_builds']} BVH build(s), {stats['forest_builds']} light forest builds, "
@@ -140,7 +143,8 @@ def main(argv=None) -> int:
         first = np.array([f for f, _ in results])
         full = np.array([f for _, f in results])
         print(f"after a light move: first image median {np.median(first):.3f} s (max {first.max():.3f}), "
-              f"full image median {np.median(full):.2f} s")
+              f"full image median {np.median(full):.2f} s" if not args.first_only else
+              f"after a light move: first image median {np.median(first):.3f} s (max {first.max():.3f})")
     return 0
 
 
