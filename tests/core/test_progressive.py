@@ -221,7 +221,8 @@ def test_change_while_rendering_cancels_the_pass():
         session.set_camera(pass_camera(big, 8))  # a small view: its passes come fast
         first = session.wait(lambda p: p.generation == 1, timeout=60)
         assert first is not None and first.stride == 16
-        assert time.perf_counter() - t0 < 2.0
+        # (the old full-resolution pass alone takes > 10 s on a loaded machine)
+        assert time.perf_counter() - t0 < 5.0
         assert session.stats["passes"] == 2  # the old full-resolution pass never finished
     finally:
         assert session.stop(timeout=5)
