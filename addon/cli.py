@@ -183,7 +183,8 @@ def _select_engine(scene) -> None:
 
 def _set_exr(scene) -> None:
     s = scene.render.image_settings
-    s.media_type = 'MULTI_LAYER_IMAGE'  # before the file format (Blender 5.0)
+    if hasattr(s, "media_type"):  # before the file format (Blender 5.0; 4.2-4.5 have none)
+        s.media_type = 'MULTI_LAYER_IMAGE'
     s.file_format = 'OPEN_EXR_MULTILAYER'
     s.color_depth = '32'
     s.exr_codec = 'ZIP'
@@ -250,7 +251,8 @@ def _save_png(scene, result, path: str) -> None:
     try:
         image.pixels.foreach_set(np.ascontiguousarray(rgba[::-1]).ravel())
         s = scene.render.image_settings
-        s.media_type = 'IMAGE'
+        if hasattr(s, "media_type"):  # (Blender 5.0+)
+            s.media_type = 'IMAGE'
         s.file_format = 'PNG'
         s.color_mode = 'RGBA'
         s.color_depth = '8'
@@ -398,11 +400,28 @@ def main(argv=None) -> int:
               "for the frame in progress", file=sys.stderr, flush=True)
         return 128 + signum
     finally:
-        try:
-            from lightcuts_addon import engine
-            engine.INTERRUPT.clear()
-        except ImportError:
-            pass
+        _shut_down()
+
+
+def _shut_down() -> None:
+    """Before the interpreter exits: the worker processes stopped and the
+    add-on unregistered (bpy 4.2 / 4.5 modules crash or hang at exit while
+    a RenderEngine is still registered)."""
+    try:
+        from lightcuts_addon import engine
+        engine.INTERRUPT.clear()
+    except ImportError:
+        return
+    try:
+        from lightcuts_core.workers import close_shared_pool
+        close_shared_pool()
+    except Exception:
+        pass
+    try:
+        import lightcuts_addon
+        lightcuts_addon.unregister()
+    except Exception:  # (not registered: an early error)
+        pass
 
 
 if __name__ == "__main__":

@@ -140,3 +140,17 @@ def test_bad_arguments_are_clear_errors(blend_file, tmp_path, args, expect):
     assert proc.returncode == 2, proc.stdout + proc.stderr
     assert expect in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
     assert not (tmp_path / "out").exists()  # refused before anything rendered or was created
+
+
+def test_exr_settings_without_media_type():
+    """Blender 4.2 / 4.5 have no ImageFormatSettings.media_type (before:
+    AttributeError in lightcuts-render)."""
+    from types import SimpleNamespace
+    from lightcuts_addon.cli import _set_exr
+
+    class Settings4x:  # (slots: setting media_type would fail as in bpy 4.2)
+        __slots__ = ("file_format", "color_depth", "exr_codec")
+
+    settings = Settings4x()
+    _set_exr(SimpleNamespace(render=SimpleNamespace(image_settings=settings)))
+    assert (settings.file_format, settings.color_depth, settings.exr_codec) == ('OPEN_EXR_MULTILAYER', '32', 'ZIP')
