@@ -271,3 +271,28 @@ def uniform_sky_to_directional(radiance_rgb, n_samples, seed=0, hemisphere=False
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     omega = 2.0 * math.pi * z_range        # 4 pi (sphere) or 2 pi (hemisphere)
     return _f32(d), _f32(np.broadcast_to(radiance * (omega / n), (n, 3)))
+
+
+def sphere_light_to_oriented(center, radius, radiance_rgb, n_samples, seed=0):
+    """A spherical Lambertian emitter (Blender's point light of radius > 0,
+    as Cycles renders it with Soft Falloff off) as n stratified oriented
+    (cosine) lights on its surface, normals outward.
+
+    center (3,), radius > 0 metres, radiance_rgb (3,) W/(sr m^2). Points:
+    a Fibonacci lattice of n equal-area cells on the sphere (Gonzalez 2010),
+    randomly rotated by ``seed``; each carries the intensity of its cell,
+    I = L 4 pi r^2 / n along its normal. Seen from a point x the lights with
+    dot(normal, x - p) > 0 are the visible cap, so the sum over them is the
+    sphere's light at x: in the far field L pi r^2, the point light of the
+    same power. Returns position (n,3), normal (n,3), intensity (n,3) float32."""
+    n = max(int(n_samples), 1)
+    k = np.arange(n) + 0.5
+    z = 1.0 - 2.0 * k / n                                    # equal-area bands
+    phi = k * math.pi * (3.0 - math.sqrt(5.0))               # golden angle
+    s = np.sqrt(np.maximum(1.0 - z * z, 0.0))
+    normal = np.stack([s * np.cos(phi), s * np.sin(phi), z], axis=1)
+    q, r = np.linalg.qr(np.random.default_rng(seed).normal(size=(3, 3)))
+    normal = normal @ (q * np.sign(np.diag(r))).T            # a random rotation
+    position = np.asarray(center, np.float64) + radius * normal
+    intensity = np.tile(np.asarray(radiance_rgb, np.float64) * 4.0 * math.pi * radius * radius / n, (n, 1))
+    return (position.astype(np.float32), normal.astype(np.float32), intensity.astype(np.float32))

@@ -25,11 +25,14 @@ Point (``omni_*``, cos_half = -2, i.e. no cone)
 - ``normalize`` off: I = colour * P / pi for radius 0 (ratio 3.99989 against
   P / (4 pi)) and colour * P * r^2 for radius r > 0 (ratio 0.12566 = 4 pi r^2
   at r = 0.1, 0.50264 at r = 0.2): i.e. I = P/(4 pi) * 4 * (pi r^2 or 1).
-- radius (``shadow_soft_size``) > 0: exported as a point of the same power at
-  the centre (Cycles makes a sphere light: the same far field, ratio 0.99997
-  at r = 0.1 m, 1 m away, soft falloff off; soft shadows and, with
-  ``use_soft_falloff``, a dimmer near field, e.g. 0.9914 at r = 0.05 m in a
-  room, measured against Cycles -- are not reproduced).
+- radius (``shadow_soft_size``) r > 0, point lights: a sphere light, as
+  Cycles makes it: a Lambertian sphere of radiance L = I / (pi r^2) (the same
+  far field), stratified into oriented lights over its surface
+  (``conversions.sphere_light_to_oriented``), sharing the budget with the
+  area lights: soft shadows and the near field. ``use_soft_falloff`` (on by
+  default: a dimmer near field, e.g. 0.9914 at r = 0.05 m in a room,
+  measured against Cycles) is not modelled (a warning). Spot lights of
+  radius > 0 stay points (a warning).
 Spot (``omni_*`` with a cone)
 - I = colour * P / (4 pi) inside the cone, the same as a point of that power
   (measured ratio 0.99997; normalize off x4 like the point light).
@@ -237,6 +240,19 @@ def export_lights(depsgraph, light_budget: int, seed: int):
             radius = float(light.shadow_soft_size)
             if not normalize:
                 intensity = intensity * 4.0 * (math.pi * radius * radius if radius > 0 else 1.0)
+            if kind == "POINT" and radius > 0:
+                # a sphere light (Cycles): oriented lights over its surface
+                if getattr(light, "use_soft_falloff", False):
+                    warnings.append(f"Light {name}: Soft Falloff (the dimmer near field of a sphere light) "
+                                    "is not modelled; rendered as a sphere light without it")
+                radiance = intensity / (math.pi * radius * radius)       # far field I = L pi r^2
+                areas.append(dict(name=name, center=position, radius=radius, shape="SPHERE",
+                                  radiance=radiance,
+                                  weight=float(LUMINANCE64 @ radiance) * math.pi * 4 * math.pi * radius ** 2))
+                continue
+            if kind == "SPOT" and radius > 0:
+                warnings.append(f"Light {name}: radius {radius:g} m: the soft shadows of a spot light of "
+                                "radius > 0 are not modelled; rendered as a point")
             if kind == "SPOT":
                 axis = _unit(-matrix[:3, 2])
                 if axis is None:
@@ -313,7 +329,9 @@ def export_lights(depsgraph, light_budget: int, seed: int):
         arrays["omni_spot_cos_half"] = np.array([o[3] for o in omni], np.float32)
         arrays["omni_spot_blend"] = np.array([o[4] for o in omni], np.float32)
     if areas:
-        parts = [conversions.area_light_to_oriented(
+        parts = [conversions.sphere_light_to_oriented(a["center"], a["radius"], a["radiance"], int(n),
+                                                      _seed_for(seed, i))
+                 if a["shape"] == "SPHERE" else conversions.area_light_to_oriented(
             a["center"], a["normal"], a["u_axis"], a["size_u"], a["size_v"], a["shape"],
             a["radiance"], int(n), _seed_for(seed, i)) for i, (a, n) in enumerate(zip(areas, counts_area))]
         for key, k in (("oriented_position", 0), ("oriented_normal", 1), ("oriented_intensity", 2)):

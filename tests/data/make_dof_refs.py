@@ -18,13 +18,13 @@ import tempfile
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
-sys.path.insert(0, os.path.join(HERE, "..", "addon"))
+sys.path[:0] = [os.path.join(HERE, "..", ".."), os.path.join(HERE, "..", "addon")]  # (run as a script)
 
 import bpy  # noqa: E402
 
 import dof_scenes  # noqa: E402
 import matched_scenes  # noqa: E402
-from lightcuts_addon.cycles_reference import read_rgb  # noqa: E402
+from tools.bench.cycles_reference import read_rgb  # noqa: E402
 from make_cycles_refs import converge  # noqa: E402
 
 SAMPLES = 4096

@@ -1,0 +1,79 @@
+"""A point light of radius 0.3 m (a sphere light, Soft Falloff off) against
+Cycles 5.0.1 (tests/data/make_sphere_refs.py): soft shadows and the near
+field, mean relative luminance error <= 2% and bias <= 0.5% over the lit
+pixels (as tests/addon/test_cycles_match.py measures). The same scene with a
+radius-0 light (the same scene rendered with a point) is measurably
+different, so the test can fail."""
+
+import os
+import sys
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+oiio = pytest.importorskip("OpenImageIO")
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+DATA = os.path.join(HERE, "..", "data")
+sys.path.insert(0, DATA)
+
+import check_units  # noqa: E402
+import sphere_scenes  # noqa: E402
+
+MEAN_REL_ERR = 0.02
+BIAS = 0.005
+
+
+def _reference(name):
+    path = os.path.join(DATA, f"cycles_{name}.exr")
+    if not os.path.exists(path):
+        pytest.fail(f"{path} is missing: run tests/data/make_sphere_refs.py")
+    return np.asarray(oiio.ImageBuf(path).get_pixels(oiio.FLOAT), np.float64)[..., :3]
+
+
+def test_sphere_light_matches_cycles(addon):
+    scene = sphere_scenes.build_sphere_scene()
+    scene.render.engine = "LIGHTCUTS"
+    props = scene.lightcuts
+    props.spp = 1
+    props.light_budget = 4096
+    props.error = 0.005
+    from blender_scenes import render_lightcuts
+    record = render_lightcuts(scene)
+    bpy.data.objects["PointWarm"].data.shadow_soft_size = 0.0     # the same scene with a point light
+    as_point = render_lightcuts(scene)["result"].radiance.astype(np.float64)
+    assert record["error"] is None, record["reports"]
+    assert not [m for level, m in record["reports"] if "PointWarm" in m], record["reports"]
+    assert record["scene"].n_oriented == 4096          # the sphere's lights
+    img = record["result"].radiance.astype(np.float64)
+    stats = check_units.compare(img, _reference("sphere"))
+    point = check_units.compare(as_point, _reference("sphere"))
+    print(f"sphere r=0.3: mean |rel err| {100 * stats['mean_rel_err']:.2f}%, bias {100 * stats['bias']:+.2f}%, "
+          f"95th percentile {100 * stats['p95_rel_err']:.2f}%; radius 0 instead: mean "
+          f"{100 * point['mean_rel_err']:.2f}%, 95th percentile {100 * point['p95_rel_err']:.2f}%")
+    assert stats["mean_rel_err"] <= MEAN_REL_ERR, stats
+    assert abs(stats["bias"]) <= BIAS, stats
+    assert point["p95_rel_err"] > 2 * stats["p95_rel_err"] and point["mean_rel_err"] > MEAN_REL_ERR / 2
+
+
+def test_soft_falloff_and_spot_radius_are_named(addon):
+    scene = sphere_scenes.build_sphere_scene()
+    bpy.data.objects["PointWarm"].data.use_soft_falloff = True
+    spot = bpy.data.lights.new("RoundSpot", "SPOT")
+    spot.shadow_soft_size = 0.2
+    ob = bpy.data.objects.new("RoundSpot", spot)
+    ob.location = (0, 0, 3)
+    scene.collection.objects.link(ob)
+    arrays, warnings = check_units.lights_mod.export_lights(bpy.context.evaluated_depsgraph_get(), 256, 0)
+    assert any("PointWarm" in w and "Soft Falloff" in w for w in warnings), warnings
+    assert any("RoundSpot" in w and "radius" in w for w in warnings), warnings
+    assert arrays["oriented_position"].shape == (256, 3)
+    # the sphere's lights lie on it, facing out, and carry its far-field intensity
+    centre = np.array(bpy.data.objects["PointWarm"].location)
+    offset = arrays["oriented_position"] - centre
+    np.testing.assert_allclose(np.linalg.norm(offset, axis=1), 0.3, rtol=1e-5)
+    np.testing.assert_allclose(offset / 0.3, arrays["oriented_normal"], atol=1e-5)
+    power = bpy.data.objects["PointWarm"].data.energy
+    far = arrays["oriented_intensity"].sum(0) / 4            # sum of L dA / 4 = L pi r^2
+    np.testing.assert_allclose(far, np.array([1.0, 0.9, 0.8]) * power / (4 * np.pi), rtol=1e-4)

@@ -1,0 +1,30 @@
+"""The sphere-light matched scene (tests/addon/test_sphere_light.py): the
+point-light scene of tests/addon/matched_scenes.py with PointWarm given a
+radius of 0.3 m and Soft Falloff off (a Lambertian sphere, as Cycles
+renders it), moved near BoxA (to (-1.4, -0.4, 1.2)) so that its soft
+shadow and near field show; the other two lights points."""
+
+from __future__ import annotations
+
+import os
+import sys
+
+import bpy
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(HERE, "..", "addon"))
+
+import matched_scenes  # noqa: E402
+
+RADIUS = 0.3
+
+
+def build_sphere_scene():
+    scene = matched_scenes.build_scene("point")
+    ob = bpy.data.objects["PointWarm"]
+    ob.location = (-1.4, -0.4, 1.2)
+    light = ob.data
+    light.shadow_soft_size = RADIUS
+    light.use_soft_falloff = False
+    bpy.context.view_layer.update()
+    return scene
