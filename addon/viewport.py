@@ -293,12 +293,14 @@ class ViewportExport:
         self._material_arrays = table.arrays()
         self._material_fields = {**table.surface_arrays(), **table.program_fields(),
                                  "mat_pass_index": np.array(table.pass_indices, np.int32)}
+        self._attributes = table.attributes()  # the per-corner attributes the geometry export read
         self._emission = table.emission()
         self._material_warnings = list(table.warnings)
 
     def _export_materials(self, depsgraph) -> bool:
         """Convert the same materials again, in the same order (the
-        triangles' indices stay valid); False when one no longer exists."""
+        triangles' indices stay valid); False when one no longer exists or
+        they now read other mesh attributes (UVs, colours)."""
         import bpy
         table = MaterialTable()
         for name in self._material_order:
@@ -306,6 +308,8 @@ class ViewportExport:
             if material is None:
                 return False
             table.index(material.evaluated_get(depsgraph))
+        if table.attributes() != self._attributes:
+            return False  # the materials read other mesh attributes: export the geometry again
         table.order = self._material_order
         self._set_materials(table)
         return True

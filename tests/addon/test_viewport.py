@@ -194,17 +194,35 @@ def test_viewport_export_is_the_f12_export(addon, empty_scene):
     from lightcuts_addon.viewport import ViewportExport
     _room(empty_scene)
     add_point_light(empty_scene, location=(-2, 1, 3), name="Second")
+    mat = bpy.data.materials["BoxMat"]                 # a textured colour
+    nodes = mat.node_tree.nodes
+    checker = nodes.new('ShaderNodeTexChecker')
+    mat.node_tree.links.new(checker.outputs["Color"], nodes["Diffuse BSDF"].inputs["Color"])
     dg = bpy.context.evaluated_depsgraph_get()
     f12 = export_scene(dg).scene
+    assert any(f12.mat_program)
     camera = {k: getattr(f12, k) for k in ("camera_to_world", "camera_type", "camera_fov", "width",
                                             "height", "clip_start", "clip_end", "camera_shift")}
     mine = ViewportExport(dg, empty_scene.lightcuts).scene(camera)
-    for f in dataclasses.fields(f12):
-        a, b = getattr(f12, f.name), getattr(mine, f.name)
-        if isinstance(a, np.ndarray):
-            np.testing.assert_array_equal(a, b, err_msg=f.name)
+    def same(a, b, name):
+        if isinstance(a, dict):
+            assert isinstance(b, dict) and a.keys() == b.keys(), name
+            for k in a:
+                same(a[k], b[k], f"{name}[{k!r}]")
+        elif isinstance(a, (list, tuple)) and any(isinstance(x, (np.ndarray, dict, list, tuple)) for x in a):
+            assert isinstance(b, (list, tuple)) and len(a) == len(b), name
+            for i, (x, y) in enumerate(zip(a, b)):
+                same(x, y, f"{name}[{i}]")
+        elif isinstance(a, np.ndarray):
+            np.testing.assert_array_equal(a, b, err_msg=name)
+        elif dataclasses.is_dataclass(a):
+            for f in dataclasses.fields(a):
+                same(getattr(a, f.name), getattr(b, f.name), f"{name}.{f.name}")
         else:
-            assert a == b, f.name
+            assert a == b, name
+
+    for f in dataclasses.fields(f12):
+        same(getattr(f12, f.name), getattr(mine, f.name), f.name)
 
 
 class _Viewport:
