@@ -326,7 +326,8 @@ class Renderer:
         processes (workers.py); returns the tiles not done after a stop.
         Their CPU, Embree CPU and rays are added to this renderer's, their
         shafts (lower bounds) to full_visibility's counts."""
-        worker_setup = (setup.scene, setup.forest, visibility, full_visibility, self.offset_scale)
+        worker_setup = _workers.WorkerSetup(setup.scene, setup.forest, visibility, full_visibility,
+                                            self.offset_scale)
         _workers.check_memory(self.threads, worker_setup)
         pool = _workers.shared_pool(self.threads)
 

@@ -41,6 +41,7 @@ process group; the parent stops them).
 from __future__ import annotations
 
 import atexit
+import dataclasses
 import os
 import pickle
 import queue
@@ -84,13 +85,32 @@ def available_memory() -> int | None:
         return None
 
 
-def check_memory(size: int, setup) -> None:
-    """WorkerError when `size` workers, each with its copy of `setup` (as
-    WorkerPool.run takes it) and a BVH of its triangles, would take more
-    than MEMORY_SHARE of the available memory (threads share one copy)."""
-    copy = sum(a.nbytes for part in setup if part is not None and hasattr(part, "__dict__")
-               for a in vars(part).values() if hasattr(a, "nbytes"))
-    n_triangles = setup[0].tri_vertices.shape[0]
+@dataclasses.dataclass
+class WorkerSetup:
+    """What every worker holds while it refines one render's tiles: the
+    scene (with its VPLs), its light forest, the visibility grid and the
+    FullVisibility helper of the lower bounds (None when off) and the
+    shadow rays' offset scale. Sent once per render (WorkerPool.run)."""
+
+    scene: object
+    forest: object
+    visibility: object = None
+    full_visibility: object = None
+    offset_scale: float = 0.0
+
+    def nbytes(self) -> int:
+        """Bytes of the arrays one copy holds (the parts' array fields)."""
+        parts = (self.scene, self.forest, self.visibility, self.full_visibility)
+        return sum(a.nbytes for part in parts if part is not None and hasattr(part, "__dict__")
+                   for a in vars(part).values() if hasattr(a, "nbytes"))
+
+
+def check_memory(size: int, setup: WorkerSetup) -> None:
+    """WorkerError when `size` workers, each with its copy of `setup` and a
+    BVH of its triangles, would take more than MEMORY_SHARE of the
+    available memory (threads share one copy)."""
+    copy = setup.nbytes()
+    n_triangles = setup.scene.tri_vertices.shape[0]
     need = size * (WORKER_BASE_BYTES + copy + BVH_BYTES_PER_TRIANGLE * n_triangles)
     free = available_memory()
     if free is not None and need > MEMORY_SHARE * free:
@@ -244,7 +264,7 @@ class WorkerPool:
     def run(self, setup, tasks, n_tiles: int, on_done, should_stop) -> list:
         """Refine tiles 0..n_tiles-1 in the workers, in order of submission.
 
-        setup: (scene, forest, visibility, full_visibility, offset_scale), sent to every
+        setup: the WorkerSetup, sent to every
         worker first and dropped by them at the end (an idle worker holds
         no scene). tasks(i): the task of tile i (points, xy, settings).
         on_done(i, result, cpu_seconds, embree_cpu_seconds, rays): called in
@@ -363,7 +383,7 @@ atexit.register(close_shared_pool)
 
 def _serve(inp, out) -> None:
     """Answer the parent's messages until it says exit or closes the pipe:
-    ("setup", (scene, forest, visibility, full_visibility, offset_scale)), ("tile", i, (points,
+    ("setup", WorkerSetup), ("tile", i, (points,
     xy, settings)) -> ("done", i, CutResult, cpu s, Embree cpu s, rays) or
     ("error", i, traceback text), ("drop",): forget the set-up."""
     from .raytrace import Tracer
@@ -389,9 +409,9 @@ def _serve(inp, out) -> None:
                 state[0].close()
                 state = None
             if message[0] == "setup":
-                scene, forest, visibility, full_visibility, offset_scale = message[1]
-                state = (Tracer(scene.tri_vertices, threads=1), scene, forest, visibility, full_visibility,
-                         offset_scale)
+                s = message[1]
+                state = (Tracer(s.scene.tri_vertices, threads=1), s.scene, s.forest, s.visibility,
+                         s.full_visibility, s.offset_scale)
             continue
         _, i, (points, xy, settings) = message
         try:

@@ -144,9 +144,10 @@ def test_worker_answers_setup_and_tiles_and_reports_a_failing_tile(scene):
     bad_points = points.take(np.arange(3))
     bad_points.position = bad_points.position[:1]  # mismatched arrays: the tile raises
     inp = io.BytesIO()
-    for message in (("setup", (setup.scene, setup.forest, None, None, renderer.offset_scale)),
+    for message in (("setup", workers.WorkerSetup(setup.scene, setup.forest, None, None, renderer.offset_scale)),
                     ("tile", 0, (points, xy, settings)), ("tile", 1, (bad_points, xy[:3], settings)),
-                    ("setup", (setup.scene, setup.forest, None, None, renderer.offset_scale)),  # (a new tracer)
+                    ("setup", workers.WorkerSetup(setup.scene, setup.forest, None, None,
+                                                  renderer.offset_scale)),  # (a new tracer)
                     ("tile", 2, (points, xy, settings)), ("drop",), ("tile", 3, (points, xy, settings)),
                     ("exit",)):
         pickle.dump(message, inp)
@@ -238,7 +239,7 @@ def test_workers_that_would_not_fit_in_memory_leave_the_render_to_threads(scene,
     workers would take more than half of the available memory, the render
     uses threads (one copy) and says why."""
     renderer = Renderer(scene, threads=2)
-    setup = (scene, renderer.forest, None, None, renderer.offset_scale)
+    setup = workers.WorkerSetup(scene, renderer.forest, None, None, renderer.offset_scale)
     workers.check_memory(2, setup)  # a small scene fits this machine
     monkeypatch.setattr(workers, "available_memory", lambda: 200 << 20)
     with pytest.raises(workers.WorkerError, match="GiB"):
