@@ -861,7 +861,7 @@ def _phong_curve(n: float) -> np.ndarray:
     sr = np.sqrt(1 - mu ** 2)
     # N . wi with wi = ca r + sa (cb t + sb b), t = (mu, 0, -sr)
     cos_n = ca * mu + sa * cb * (-sr)
-    f = (n + 2) / (2 * math.pi) * ca ** n * np.maximum(cos_n, 0)
+    f = (n + 2) / (2 * math.pi) * np.maximum(ca, 0) ** n * np.maximum(cos_n, 0)  # max(0, r.wi)^n
     a = (f * sa).sum(axis=(1, 2)) * (amax / na) * (2 * math.pi / nb)
     curve = np.clip(a, 0, 2).astype(np.float32)
     _PHONG_CACHE[n] = curve

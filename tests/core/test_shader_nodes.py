@@ -194,3 +194,23 @@ def test_error_zero_equals_reference_with_textures_and_normal_maps(block):
     floor = scene.tri_material == 0
     assert floor.any()
     assert ref.radiance.std() > 0
+
+
+@pytest.mark.parametrize("roughness", [0.0, 0.3, 0.5, 0.8, 0.9, 1.0])
+def test_principled_terms_finite_at_every_roughness(roughness):
+    """The dielectric layer's albedo and the Phong normalisation stay finite
+    and in [0, 1] for rough lobes too (exponents below 4 integrate over the
+    whole sphere: a negative cosine must not be raised to a power)."""
+    ops = [sn.Op("principled", 0, [[0.8, 0.8, 0.8], [0.0], [roughness], [1.5], [1.0], None, [0.5],
+                                   [1.0, 1.0, 1.0], [0.0], [0.0, 0.0, 0.0], [0.0]])]
+    prog = sn.Program(ops, 1, 0)
+    mu = np.linspace(0.0, 1.0, 7).astype(np.float32)
+    n = np.tile(np.array([[0, 0, 1.0]], np.float32), (7, 1))
+    inc = np.stack([np.sqrt(1 - mu ** 2), np.zeros(7), mu], 1).astype(np.float32)
+    terms = sn.evaluate(prog, sn.Context(7, n, n, n, inc, None, lambda name: None))
+    for arr in (terms.diffuse, terms.specular, terms.exponent):
+        assert np.all(np.isfinite(arr))
+    assert np.all((terms.diffuse >= 0) & (terms.diffuse <= 0.8 + 1e-6))
+    assert np.all((terms.specular >= 0) & (terms.specular <= 1))
+    a = sn.phong_albedo(mu, np.full(7, 1.05))
+    assert np.all(np.isfinite(a)) and np.all(a > 0)
