@@ -100,6 +100,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--frames", help="frames to render, e.g. 1-10 or 1,5,7-9 (default: the current frame)")
     p.add_argument("--error", type=_float_in(0.0, 1.0), help=f"error threshold (default: the file's, {S.default('error')})")
     p.add_argument("--max-cut", type=_int_in(1, 1 << 30), help=f"maximum cut size (default: the file's, {S.default('max_cut')})")
+    p.add_argument("--error-floor", type=_float_in(0.0, 1.0),
+                   help="the threshold's floor as a fraction of the frame's white (default: the file's, "
+                        f"{S.default('error_floor')}; 0: off)")
     p.add_argument("--spp", type=_int_in(1, 4096), help="samples per pixel")
     p.add_argument("--threads", type=_int_in(0, 1024), help="render threads (0 = all cores)")
     p.add_argument("--processes", choices=("on", "off"),
@@ -115,6 +118,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--visibility-grid", choices=("on", "off"),
                    help="cached visibility-grid preprocess (De Bodt & Dutre 2008, sec. 3.1; default: the "
                         "file's, on)")
+    p.add_argument("--adaptive-grid", choices=("on", "off"),
+                   help="visibility-grid cells only where this frame needs them and they pay "
+                        "(default: the file's, on); off: the whole grid")
     p.add_argument("--indirect", choices=("on", "off"),
                    help="indirect light by VPLs (default: the file's, off)")
     p.add_argument("--vpl-budget", type=_int_in(0, 4194304), help="VPLs to deposit (0 = 8 x the direct lights, at least 4096)")
@@ -294,6 +300,8 @@ def render_frames(args) -> int:
         props.error = args.error
     if args.max_cut is not None:
         props.max_cut = args.max_cut
+    if args.error_floor is not None:
+        props.error_floor = args.error_floor
     if args.spp is not None:
         props.spp = args.spp
     if args.threads is not None:
@@ -306,6 +314,8 @@ def render_frames(args) -> int:
         props.use_lower_bounds = args.lower_bounds == "on"
     if args.visibility_grid is not None:
         props.use_visibility_grid = args.visibility_grid == "on"
+    if args.adaptive_grid is not None:
+        props.use_adaptive_grid = args.adaptive_grid == "on"
     if args.indirect is not None:
         props.use_indirect = args.indirect == "on"
     if args.vpl_budget is not None:

@@ -34,12 +34,14 @@ def make_settings(props):
     return RenderSettings(
         error=float(props.error), max_cut=int(props.max_cut), spp=int(props.spp),
         lens_samples=int(getattr(props, "lens_samples", 16)),
+        error_floor=float(props.error_floor),
         tile_size=int(props.tile_size), threads=int(props.threads) or None,
         processes=bool(props.use_processes),
         seed=int(props.seed), block_cuts=bool(props.use_block_cuts),
         block_size=int(props.block_size), block_split_cut=int(props.block_split_cut),
         block_coherence=float(props.block_coherence),
         visibility_grid=bool(props.use_visibility_grid),
+        visibility_grid_adaptive=bool(props.use_adaptive_grid),
         lower_bounds=bool(props.use_lower_bounds),
         indirect=bool(props.use_indirect), indirect_bounces=int(props.indirect_bounces),
         vpl_count=int(props.vpl_budget), vpl_clamp=float(props.vpl_clamp))

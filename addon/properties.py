@@ -37,6 +37,12 @@ class LightcutsRenderSettings(bpy.types.PropertyGroup):
         name="Max Cut",
         description="Maximum number of nodes in a pixel's lightcut",
         **_core("max_cut", soft_max=10000))
+    error_floor: FloatProperty(
+        name="Error Floor",
+        description="Black pixels stop refining: a cut's error may reach Error x this fraction of "
+                    "the frame's white (the luminance automatic exposure shows as white) instead of "
+                    "Error x the pixel; pixels brighter than this keep the relative error (0: off)",
+        **_core("error_floor", soft_max=0.1, precision=4, step=0.01))
     light_budget: IntProperty(
         name="Light Budget",
         description="How many point lights area lights, suns and the world are "
@@ -95,6 +101,13 @@ class LightcutsRenderSettings(bpy.types.PropertyGroup):
                     "cell (sampled; cached on disk and reused for other cameras and frames while "
                     "geometry and lights stay put); invisible clusters get an error bound of 0",
         **_core("visibility_grid"))
+    use_adaptive_grid: BoolProperty(
+        name="Adaptive Grid",
+        description="Build only the grid cells this frame's shading points fall in, and only those "
+                    "that a short pilot measures to save more render time than they cost (none where "
+                    "few shadow rays are blocked); cached per cell for other cameras and frames. Off: "
+                    "the whole grid before the first pixel (pays off over many frames of a still scene)",
+        **_core("visibility_grid_adaptive"))
     use_lower_bounds: BoolProperty(
         name="Lower Bounds",
         description="Prove light clusters fully visible by shaft culling and bound their error by "

@@ -34,6 +34,7 @@ class LIGHTCUTS_RENDER_PT_settings(LightcutsPanel, bpy.types.Panel):
         col = layout.column(align=True)
         col.prop(settings, "error")
         col.prop(settings, "max_cut")
+        col.prop(settings, "error_floor")
         col = layout.column(align=True)
         col.prop(settings, "light_budget")
         col.prop(settings, "emission_budget")
@@ -60,6 +61,9 @@ class LIGHTCUTS_RENDER_PT_settings(LightcutsPanel, bpy.types.Panel):
         sub.prop(settings, "block_split_cut")
         sub.prop(settings, "block_coherence")
         col.prop(settings, "use_visibility_grid")
+        sub = col.column(align=True)
+        sub.active = settings.use_visibility_grid
+        sub.prop(settings, "use_adaptive_grid")
         col.prop(settings, "use_lower_bounds")
 
 

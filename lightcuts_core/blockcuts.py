@@ -491,7 +491,7 @@ def _run_min(values, start, end):
 def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, error: float = 0.02,
                       max_cut: int = 1000, offset_scale: float | None = None, block_size: int = 4,
                       split_cut: int | None = None, coherence: float = 0.8,
-                      min_cut_to_judge: int = 16, visibility=None) -> CutResult:
+                      min_cut_to_judge: int = 16, visibility=None, floor: float = 0.0) -> CutResult:
     """Lightcuts with coherent block cuts for P shading points with pixel
     coordinates pixel_xy (P,2) int. A block still refining is split in 4 when
     its cut reaches split_cut nodes (default 1000), or, once its cut has
@@ -499,7 +499,9 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
     `coherence` times the block's mean. A block whose cut is full (max_cut)
     is done. Returns per-point results in the input order; timings include
     'block_size' (P,) in CutResult.timings['block_size'] (the side of the
-    block whose cut each point used)."""
+    block whose cut each point used). floor: luminance under which a
+    block's darkest estimate no longer lowers its threshold (error_floor.py):
+    threshold = error * max(darkest estimate, floor)."""
     timings: dict = {}
     timer = PhaseTimer(timings)
     n_points = points.position.shape[0]
@@ -572,7 +574,7 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
             act = act[np.argsort(groups.start[act])]
             threshold = np.full(n_groups, np.inf, np.float32)
             lum_min = np.minimum.reduceat(lum, groups.start[act])
-            threshold[act] = error * lum_min
+            threshold[act] = error * (np.maximum(lum_min, floor) if floor > 0 else lum_min)  # (error_floor.py)
             # A block whose darkest point is much darker than its mean (a
             # shadow boundary) is not coherent: its threshold would be set by
             # that point for all the others.
@@ -651,6 +653,7 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
                 # with it are bounded exactly for the quadrant.
                 n_err = s_err[rep_e]
                 lum_new = _run_min(lum, c_start[nonempty], c_end[nonempty])
+                lum_new = np.maximum(lum_new, floor) if floor > 0 else lum_new
                 exact = np.flatnonzero(n_err > error * lum_new[child - new_ids[0]])
             if exact.size:
                 n_err[exact] = _group_errors(forest, groups, n_g[exact], n_node[exact], timer, visibility)

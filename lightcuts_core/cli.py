@@ -43,12 +43,13 @@ def render_command(args) -> int:
         except SceneError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
-    settings = RenderSettings(error=args.error, max_cut=args.max_cut, spp=args.spp,
+    settings = RenderSettings(error=args.error, max_cut=args.max_cut, spp=args.spp, error_floor=args.error_floor,
                               threads=args.threads, processes=args.processes, seed=args.seed,
                               reference=args.reference,
                               block_cuts=args.block_cuts,
                               block_size=args.block_size,
-                              visibility_grid=args.visibility_grid, lower_bounds=args.lower_bounds,
+                              visibility_grid=args.visibility_grid,
+                              visibility_grid_adaptive=args.adaptive_grid, lower_bounds=args.lower_bounds,
                               indirect=args.indirect, vpl_count=args.vpls, indirect_bounces=args.bounces,
                               vpl_clamp=args.vpl_clamp)
     try:
@@ -137,6 +138,13 @@ def main(argv=None) -> int:
                    default=S.default("visibility_grid"),
                    help="invisible clusters from a cached, view-independent visibility grid (De Bodt & "
                         "Dutre 2008, sec. 3.1; on by default, --no-visibility-grid turns it off)")
+    r.add_argument("--adaptive-grid", action=argparse.BooleanOptionalAction,
+                   default=S.default("visibility_grid_adaptive"),
+                   help="the visibility grid's cells only where this frame's shading points are and a pilot "
+                        "measures that they pay for themselves (default); --no-adaptive-grid: the whole grid")
+    r.add_argument("--error-floor", type=float, default=S.default("error_floor"),
+                   help="floor of the threshold as a fraction of the frame's white: black pixels stop "
+                        "refining (default %(default)s; 0: off)")
     r.add_argument("--lower-bounds", action="store_true",
                    help="lower bounds for nodes proven fully visible by shaft culling (De Bodt & Dutre "
                         "2008, sec. 3.1); they work with per-pixel cuts: block cuts are then off")

@@ -156,14 +156,17 @@ def _rowdot(a, b):
 
 def refine_cuts(points, forest: LightForest, scene, tracer, error: float = 0.02,
                 max_cut: int = 1000, offset_scale: float | None = None,
-                visibility=None, full_visibility=None) -> CutResult:
+                visibility=None, full_visibility=None,
+                floor: float = 0.0) -> CutResult:
     """Lightcuts for P shading points (a ShadingPoints batch).
 
     error: relative error threshold on luminance (Walter 2005: 2%).
     max_cut: the largest cut per point.
     visibility: optional VisibilityGrid (invisible clusters, De Bodt & Dutre
     2008, sec. 3.1).
-    full_visibility: optional FullVisibility (lower bounds, ibid.)."""
+    full_visibility: optional FullVisibility (lower bounds, ibid.).
+    floor: luminance under which the estimate no longer lowers the
+    threshold (error_floor.py): threshold = error * max(estimate, floor)."""
     timings: dict = {}
     timer = PhaseTimer(timings)
     n_points = points.position.shape[0]
@@ -202,7 +205,9 @@ def refine_cuts(points, forest: LightForest, scene, tracer, error: float = 0.02,
     while True:
         pulled = False
         with timer("cut_selection"):
-            threshold = (error * estimate).astype(np.float32)
+            # Walter's criterion, with an absolute floor (error_floor.py):
+            # threshold = error * max(estimate, floor)
+            threshold = (error * (np.maximum(estimate, floor) if floor > 0 else estimate)).astype(np.float32)
             if front.shape[0] == 0:
                 # Converged for the frontier: parked nodes of points whose
                 # estimate dropped since they were parked are checked again.

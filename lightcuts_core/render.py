@@ -24,7 +24,7 @@ from .timing import PhaseTimer, merge_timings
 from . import memory as _memory
 from . import workers as _workers
 
-PHASES = ("bvh_build", "tree_build", "vpl_generation", "preprocess", "camera_rays", "cut_selection",
+PHASES = ("bvh_build", "tree_build", "vpl_generation", "preprocess", "error_floor", "camera_rays", "cut_selection",
           "shaft_culling", "shadow_rays", "shading")
 
 # Shading points at which the energy removed by the VPL clamp is measured
@@ -254,6 +254,38 @@ class Renderer:
                                                                 cache_dir=cache_dir, cancel=cancel)
         return setup.visibility
 
+    def frame_error_floor(self, setup: LightSetup, points, settings: "RenderSettings"):
+        """(settings with error_floor_luminance set, the frame's white): the
+        floor from a pre-pass over the frame's shading points (error_floor.py;
+        per-point Lightcuts, no floor, no grid)."""
+        from .error_floor import PREPASS_ERROR, PREPASS_MAX_CUT, frame_floor
+        from .lightcuts import refine_cuts
+
+        def shade(index):
+            return refine_cuts(points.take(index), setup.forest, setup.scene, self.tracer,
+                               max(settings.error, PREPASS_ERROR), min(settings.max_cut, PREPASS_MAX_CUT),
+                               self.offset_scale).radiance
+
+        floor, white = frame_floor(points.position.shape[0], shade, settings.error_floor)
+        return dataclasses.replace(settings, error_floor_luminance=floor), white
+
+    def frame_visibility(self, setup: LightSetup, points, xy, settings: "RenderSettings", cancel=None):
+        """The adaptive visibility grid of one frame (visgrid_frame.py):
+        (grid or None, stats). points: the frame's ShadingPoints, xy (P,2)
+        their pixels. Built on the direct lights (the VPL tree's nodes are
+        never invisible, as with the whole grid)."""
+        from .visgrid_frame import frame_grid
+        direct = self._setups[None]
+        if setup is not direct and not _extends(setup.forest, direct.forest):
+            direct = setup
+
+        def shade(index, grid, tracer):
+            return _workers.shade_tile(points.take(index), xy[index], setup.forest, setup.scene, tracer,
+                                       self.offset_scale, settings, grid, None)
+
+        return frame_grid(direct.scene, direct.forest, self.tracer, points, shade,
+                          cache_dir=settings.visibility_cache_dir, cancel=cancel, seed=settings.seed)
+
     def _clamped_energy(self, setup: LightSetup, points) -> float:
         """Fraction of the VPLs' light that the clamp removes, measured at
         up to CLAMP_PROBE_POINTS shading points of this view (every VPL,
@@ -371,7 +403,7 @@ class Renderer:
             # stops them too, with an empty image)
             setup = self.light_setup(settings, cancel)
             visibility = None
-            if settings.visibility_grid and not settings.reference:
+            if settings.visibility_grid and not settings.visibility_grid_adaptive and not settings.reference:
                 visibility = self.visibility_grid(settings.visibility_cache_dir, setup, cancel)
         except Cancelled:
             return self._cancelled_result(t_start)
@@ -441,6 +473,18 @@ class Renderer:
             with timer("camera_rays"):
                 result.aovs = resolve_aovs(sample_aovs(scene, settings.aovs, hit, n_samples, hits.tri[hit], points,
                                                        settings.mist), xs, ys, spp, weights, (h, w), scene)
+        floor_white = 0.0
+        if not settings.reference and settings.error_floor_luminance is None and settings.error_floor > 0:
+            with timer("error_floor"):
+                settings, floor_white = self.frame_error_floor(setup, points, settings)
+        frame_grid_stats = None
+        if settings.visibility_grid and settings.visibility_grid_adaptive and not settings.reference:
+            try:
+                with timer("preprocess"):
+                    visibility, frame_grid_stats = self.frame_visibility(setup, points, sample_xy, settings,
+                                                                         cancel)
+            except Cancelled:
+                return self._cancelled_result(t_start)
 
         # Tiles: runs of equal tile id; the shading points of a tile are the
         # hits among its samples (hit is sorted, samples are in tile order).
@@ -535,6 +579,8 @@ class Renderer:
         timings["total"] = time.perf_counter() - t_start + sum(self.timings.values())
         result.cancelled = cancelled
         result.warnings.extend(getattr(visibility, "warnings", ()))  # (its cache: damaged, not saved)
+        if visibility is None and frame_grid_stats:   # (the adaptive grid's cache, no cell built)
+            result.warnings.extend(frame_grid_stats.get("warnings", ()))
         result.stats = {
             "width": w, "height": h, "pixels": int(n_pixels), "samples": int(n_samples),
             "lights": int(scene.n_lights),
@@ -551,6 +597,13 @@ class Renderer:
             "shafts_tested": (full_visibility.shafts_tested - tested0) if full_visibility else 0,
             "shafts_empty": (full_visibility.shafts_empty - empty0) if full_visibility else 0,
             "visibility_from_cache": bool(visibility is not None and visibility.from_cache),
+            # the adaptive grid (visgrid_frame.frame_grid): cells needed,
+            # cached, built; the pilot's figures (None without adaptive grid)
+            "visibility_frame": frame_grid_stats,
+            # the threshold's absolute floor (luminance; 0: none) and the
+            # frame's white it was taken from (0 when not estimated)
+            "error_floor_luminance": float(settings.error_floor_luminance or 0.0),
+            "frame_white": float(floor_white),
             "block_size_mean": float(s_block[hit_mask].mean()) if hit_mask.any() else 0.0,
             "tiles_done": done, "tiles": n_tiles,
             "workers": (f"{self.threads} processes" if in_workers

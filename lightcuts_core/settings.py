@@ -66,6 +66,21 @@ class RenderSettings:
     # point's cell get bound 0. On by default (docs/PERFORMANCE.md).
     visibility_grid: bool = True
     visibility_cache_dir: str | None = None
+    # Adaptive (visgrid_frame.py): only the cells of this frame's shading
+    # points, and of those only the cells that a pilot measures to pay for
+    # themselves in this frame (none where few shadow rays are blocked),
+    # cached per cell. False: the whole grid, every surface cell (for
+    # animations of a still scene, where it is paid once). docs/first_render.md.
+    visibility_grid_adaptive: bool = True
+    # Absolute floor under Walter's relative threshold (error_floor.py): a
+    # point's (or block's) threshold is error x max(estimate, floor), so
+    # that black pixels stop refining before max cut; floor = error_floor x
+    # the frame's white (the luminance auto exposure shows as white, from a
+    # 1,024-point pre-pass); 0: off (docs/error_floor.md: 0.03 measured).
+    # error_floor_luminance: the floor itself, in luminance (no pre-pass;
+    # the render sets it for its tiles).
+    error_floor: float = _setting(0.0, 0.0, 1.0)
+    error_floor_luminance: float | None = _setting(None, 0.0)
     # Lower bounds (De Bodt & Dutre 2008, sec. 3.1): a node whose shaft to
     # the point is empty is fully visible: its error is (upper - lower)
     # bound and its descendants need no shadow rays. Per-pixel cuts only

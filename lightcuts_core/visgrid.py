@@ -92,6 +92,7 @@ import dataclasses
 import json
 import os
 import time
+import weakref
 
 import numpy as np
 
@@ -232,10 +233,11 @@ def surface_samples(tri_vertices, density: float, rng):
     return pos, nrm, tri
 
 
-def clip_triangles_to_cells(tri_vertices, lo, cell_size, res, max_pairs=1 << 24):
+def clip_triangles_to_cells(tri_vertices, lo, cell_size, res, max_pairs=1 << 24, cells=None):
     """Each triangle clipped to each grid cell its bounding box overlaps
     (Sutherland-Hodgman against the cell's 6 planes, vectorised over the
-    (triangle, cell) pairs). Returns tri (Q,) int64, cell_flat (Q,) int64,
+    (triangle, cell) pairs); cells (sorted flat ids) or None: only the pairs
+    of those cells. Returns tri (Q,) int64, cell_flat (Q,) int64,
     polygon (Q,9,3) float64 and count (Q,) int64 (vertices; < 3 when the
     triangle misses or only touches the cell)."""
     v = np.asarray(tri_vertices, np.float64)
@@ -250,6 +252,9 @@ def clip_triangles_to_cells(tri_vertices, lo, cell_size, res, max_pairs=1 << 24)
     s = span[tri]
     ijk = i0[tri] + np.stack([k % s[:, 0], (k // s[:, 0]) % s[:, 1], k // (s[:, 0] * s[:, 1])], 1)
     cell_flat = ijk[:, 0] + res[0] * (ijk[:, 1] + res[1] * ijk[:, 2])
+    if cells is not None:
+        sel = np.isin(cell_flat, cells)
+        tri, ijk, cell_flat, n_pairs = tri[sel], ijk[sel], cell_flat[sel], n_pairs
     poly = np.zeros((tri.size, 9, 3))
     poly[:, :3] = v[tri]
     count = np.full(tri.size, 3, np.int64)
@@ -331,6 +336,45 @@ def polygon_points(tri_vertices, lo, cell_size, res, inset=0.01):
     nrm = np.concatenate([np.repeat(normal[ts], 3, axis=0), normal[tri[q]]])
     cell = np.concatenate([np.repeat(c1, 3), cell_m[q]])
     return pos, nrm, cell, np.concatenate([c1, cell_m])
+
+
+def cell_samples(tri_vertices, lo, cell_size, res, cells, density, rng, inset=0.01):
+    """The surface samples of the cells ``cells`` (sorted flat ids) only:
+    every triangle clipped to each of them (clip_triangles_to_cells), the
+    pieces' vertices moved ``inset`` towards their centroid (as
+    polygon_points) and area-uniform random points on the pieces, about
+    ``density`` per square metre (stochastic rounding per fan triangle of
+    a piece, at least one per piece). Work and memory scale with the
+    cells asked for, not with the triangles' whole area. Returns area
+    points pos (N,3), normals (N,3), then vertex points v_pos (V,3), v_nrm
+    (V,3), v_cell (V,) and poly_cell (Q,) as polygon_points."""
+    v = np.asarray(tri_vertices, np.float64)
+    cross = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
+    area2 = np.linalg.norm(cross, axis=1)
+    ok = np.flatnonzero(area2 > 1e-14 * max(float(area2.max(initial=0.0)), 1e-30))
+    normal = cross / np.maximum(area2, 1e-300)[:, None]
+    tri, cell_m, poly, count = clip_triangles_to_cells(v[ok], lo, cell_size, res, cells=cells)
+    keep = count >= 3
+    tri, cell_m, poly, count = ok[tri[keep]], cell_m[keep], poly[keep], count[keep]
+    valid = np.arange(9)[None, :] < count[:, None]
+    centroid = (poly * valid[:, :, None]).sum(1) / count[:, None]
+    pm = poly + inset * (centroid[:, None, :] - poly)
+    q, k = np.nonzero(valid)
+    v_pos, v_nrm, v_cell = pm[q, k], normal[tri[q]], cell_m[q]
+    # fan triangles (0, i, i + 1), i = 1 .. count - 2, of every piece
+    q, i = np.nonzero(np.arange(1, 8)[None, :] < (count - 1)[:, None])
+    i = i + 1
+    a, b, c = poly[q, 0], poly[q, i], poly[q, i + 1]
+    fan_area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
+    n_per = np.floor(fan_area * density + rng.random(q.size)).astype(np.int64)
+    # at least one point per piece: on its first fan triangle
+    n_per[np.r_[True, q[1:] != q[:-1]]] = np.maximum(n_per[np.r_[True, q[1:] != q[:-1]]], 1)
+    f = np.repeat(np.arange(q.size), n_per)
+    r1, r2 = rng.random(f.size), rng.random(f.size)
+    sq = np.sqrt(r1)
+    b1, b2 = sq * (1 - r2), sq * r2
+    pos = a[f] + b1[:, None] * (b[f] - a[f]) + b2[:, None] * (c[f] - a[f])
+    return pos, normal[tri[q[f]]], v_pos, v_nrm, v_cell, cell_m
 
 
 def _rank_in_runs(keys_sorted):
@@ -512,11 +556,14 @@ class VisibilityGrid:
 
     # -- build ---------------------------------------------------------------
     @classmethod
-    def build(cls, scene, forest, tracer, cancel=None, **params) -> "VisibilityGrid":
+    def build(cls, scene, forest, tracer, cancel=None, cells=None, **params) -> "VisibilityGrid":
         """Sampled visibility preprocess (see the module docstring).
 
         cancel: a callback checked between batches of rays; True raises
-        cancel.Cancelled (nothing is built or cached).
+        cancel.Cancelled (nothing is built or cached). cells: optional flat
+        cell ids (ix + nx * (iy + ny * iz) of grid_geometry): build only
+        those of them that hold surface (the adaptive frame grid,
+        visgrid_frame.py); None: every surface cell.
 
         params (defaults in DEFAULT_PARAMS): cell_size (float or (3,)) or
         resolution (nx, ny, nz) or max_cells (cells along the longest axis);
@@ -530,23 +577,40 @@ class VisibilityGrid:
         p = _resolve_params(params)
         t0 = time.perf_counter()
         rng = np.random.default_rng(p["seed"])
-        layout = ForestLayout.of(forest)
-        target, is_dir = light_targets(scene, forest, layout)
-        eps = float(shadow_offset(scene))
+        layout, target, is_dir = _forest_lights(scene, forest)
+        lo, hi = _scene_bounds(scene)
+        eps = 1e-4 * max(float(np.linalg.norm(hi - lo)), 1e-3)   # shadow.shadow_offset(scene)
         lo, cell_size, res = _grid_geometry(scene, p)
-
         # Surface samples: density so that a cell-sized planar patch
         # (area ~ h^2, h the middle cell extent) gets ~ oversample * S points.
         h2 = float(np.sort(cell_size)[1]) ** 2
         density = p["oversample"] * p["points_per_cell"] / h2
-        pos, nrm, _ = surface_samples(scene.tri_vertices, density, rng)
-        # Plus the vertices of the triangles clipped to the cells: the
-        # extreme points of the cell's surface (for one convex occluder the
-        # lit part of a convex patch, if any, holds one of its vertices).
-        v_pos, v_nrm, v_cell, poly_cell = polygon_points(scene.tri_vertices, lo, cell_size, res)
+        if cells is None:
+            pos, nrm, _ = surface_samples(scene.tri_vertices, density, rng)
+            # Plus the vertices of the triangles clipped to the cells: the
+            # extreme points of the cell's surface (for one convex occluder the
+            # lit part of a convex patch, if any, holds one of its vertices).
+            v_pos, v_nrm, v_cell, poly_cell = polygon_points(scene.tri_vertices, lo, cell_size, res)
+        else:
+            # Only these cells (flat ids): the same two kinds of points, on
+            # the triangles' pieces in them, with a seed of their own (a
+            # cell's samples depend on the batch it was built in, never on
+            # the camera: statistically the same test).
+            cells = np.unique(np.asarray(cells, np.int64))
+            rng = np.random.default_rng([p["seed"], cells.size, int(cells[0]) if cells.size else 0,
+                                         int(cells.sum() % (1 << 62))])
+            tri_vertices = scene.tri_vertices[_triangles_touching(scene.tri_vertices, lo, cell_size, res, cells)]
+            pos, nrm, v_pos, v_nrm, v_cell, poly_cell = cell_samples(tri_vertices, lo, cell_size, res, cells,
+                                                                     density, rng)
         cell_flat, cell_off, pts, nrms = _pick_cell_points(
             pos, nrm, v_pos, v_nrm, v_cell, poly_cell, lo, cell_size, res, p["points_per_cell"],
             p["max_points_per_cell"], p["points_per_triangle"], p["min_cell_points"], rng)
+        if cells is not None:
+            keep = np.isin(cell_flat, cells)
+            n_c = np.diff(cell_off)
+            rows = np.repeat(keep, n_c)
+            cell_flat, pts, nrms = cell_flat[keep], pts[rows], nrms[rows]
+            cell_off = np.r_[0, np.cumsum(n_c[keep])]
         n_cells = cell_flat.size
         # (N, 3) float32: point i of cell c at row cell_off[c] + i
         pts_flat = np.ascontiguousarray(pts, np.float32)
@@ -563,7 +627,10 @@ class VisibilityGrid:
 
         L = p["lights_per_node"]
         n_ext = min(p["extreme_lights"], L - 1, EXTREME_DIRECTIONS.shape[0])
-        extremes = node_extremes(forest, layout, target, EXTREME_DIRECTIONS[:n_ext])
+        fc = _tri_cache(forest.rep)
+        if ("extremes", n_ext) not in fc:
+            fc[("extremes", n_ext)] = node_extremes(forest, layout, target, EXTREME_DIRECTIONS[:n_ext])
+        extremes = fc[("extremes", n_ext)]
         # Not for directional lights: the sky seen through a window is an
         # interior patch of directions, found by the random samples (measured:
         # 5x more false-invisible points with extremes on room_with_mixed_lights).
@@ -614,6 +681,7 @@ class VisibilityGrid:
         stats = dict(
             seconds=time.perf_counter() - t0, sample_seconds=t_samples, rays=int(rays),
             surface_samples=int(pos.shape[0]), cells=int(n_cells), grid_cells=int(np.prod(res)),
+            cells_requested=int(cells.size) if cells is not None else -1,
             tested_nodes=int(tested.size), pairs=int(marks.size), pairs_traced=int(pairs_traced),
             invisible_pairs=int(marks.sum()),
             invisible_fraction=float(marks.mean()) if marks.size else 0.0)
@@ -737,6 +805,112 @@ class VisibilityGrid:
                    params=params if isinstance(params, dict) else {})
 
 
+def merged(a: "VisibilityGrid | None", b: "VisibilityGrid") -> "VisibilityGrid":
+    """One grid holding the cells of a and b (built with the same geometry
+    and tested nodes; a cell in both keeps a's marks). a None: b."""
+    if a is None:
+        return b
+    if not (np.array_equal(a.resolution, b.resolution) and np.array_equal(a.tested_nodes, b.tested_nodes)
+            and np.allclose(a.lo, b.lo) and np.allclose(a.cell_size, b.cell_size)):
+        raise ValueError("visibility grids of different geometry or tested nodes cannot be merged")
+    new = ~np.isin(b.cell_flat, a.cell_flat)
+    cell_flat = np.concatenate([a.cell_flat, b.cell_flat[new]])
+    marks = np.concatenate([a.marks, b.marks[new]])
+    order = np.argsort(cell_flat, kind="stable")
+    stats = dict(a.stats)
+    for name in ("seconds", "rays", "invisible_pairs", "pairs_traced"):
+        stats[name] = a.stats.get(name, 0) + b.stats.get(name, 0)
+    stats["cells"] = int(cell_flat.size)
+    stats["pairs"] = int(marks.size)
+    stats["invisible_fraction"] = float(marks.mean()) if marks.size else 0.0
+    return VisibilityGrid(lo=a.lo, cell_size=a.cell_size, resolution=a.resolution,
+                          cell_flat=cell_flat[order], tested_nodes=a.tested_nodes, node_tested=a.node_tested,
+                          marks=marks[order], stats=stats, params=a.params, key=a.key, path=a.path)
+
+
+def grid_geometry(scene, **params):
+    """lo (3,) float64, cell_size (3,) float64, resolution (3,) int64 of the
+    grid that VisibilityGrid.build lays over the scene with these params."""
+    return _grid_geometry(scene, _resolve_params(params))
+
+
+def flat_cell_ids(position, lo, cell_size, res) -> np.ndarray:
+    """(P,) int64 flat cell id ix + nx * (iy + ny * iz) of positions (P,3);
+    -1 outside the grid."""
+    p = np.asarray(position, np.float64).reshape(-1, 3)
+    idx = np.floor((p - lo) / cell_size)
+    inside = np.all((idx >= 0) & (idx < res), axis=1) & np.all(np.isfinite(idx), axis=1)
+    idx = np.where(inside[:, None], idx, 0).astype(np.int64)
+    flat = idx[:, 0] + res[0] * (idx[:, 1] + res[1] * idx[:, 2])
+    return np.where(inside, flat, -1)
+
+
+# Per triangle array (by identity, while it lives): its bounds and the
+# triangles' ranges of cells per grid geometry. The adaptive frame grid
+# builds a few batches of cells per render; these are the same every time.
+_TRI_CACHE: dict = {}
+
+
+def _tri_cache(tri_vertices) -> dict:
+    entry = _TRI_CACHE.get(id(tri_vertices))
+    if entry is None or entry[0]() is not tri_vertices:
+        key = id(tri_vertices)
+        entry = (weakref.ref(tri_vertices, lambda _ref, key=key: _TRI_CACHE.pop(key, None)), {})
+        _TRI_CACHE[key] = entry
+    return entry[1]
+
+
+def _forest_lights(scene, forest):
+    """(ForestLayout, light targets, is_dir), kept per forest (by its rep
+    array) and light arrays."""
+    c = _tri_cache(forest.rep)
+    key = ("lights", id(scene.omni_position), id(scene.oriented_position), id(scene.directional_direction))
+    if key not in c:
+        layout = ForestLayout.of(forest)
+        c[key] = (layout,) + light_targets(scene, forest, layout)
+    return c[key]
+
+
+def _scene_bounds(scene):
+    """scene.bounds(), kept per triangle array."""
+    c = _tri_cache(scene.tri_vertices)
+    if "bounds" not in c:
+        c["bounds"] = scene.bounds()
+    return c["bounds"]
+
+
+def _tri_cell_ranges(tri_vertices, lo, cell_size, res):
+    """Per triangle (T,3) int64: the first and last cell index along each
+    axis of its bounding box (kept per triangle array and geometry)."""
+    c = _tri_cache(tri_vertices)
+    key = ("ranges", tuple(np.asarray(lo, np.float64)), tuple(np.asarray(cell_size, np.float64)),
+           tuple(np.asarray(res, np.int64)))
+    if key not in c:
+        v = np.asarray(tri_vertices)
+        vmin = np.minimum(np.minimum(v[:, 0], v[:, 1]), v[:, 2]).astype(np.float64)
+        vmax = np.maximum(np.maximum(v[:, 0], v[:, 1]), v[:, 2]).astype(np.float64)
+        c[key] = (np.clip(np.floor((vmin - lo) / cell_size).astype(np.int64), 0, res - 1),
+                  np.clip(np.floor((vmax - lo) / cell_size).astype(np.int64), 0, res - 1))
+    return c[key]
+
+
+def _triangles_touching(tri_vertices, lo, cell_size, res, cells) -> np.ndarray:
+    """(T,) bool: triangles whose bounding box of cells holds one of the flat
+    cell ids ``cells``: one lookup per triangle in a 3-D prefix sum of the
+    wanted cells."""
+    i0, i1 = _tri_cell_ranges(tri_vertices, lo, cell_size, res)
+    want = np.zeros(int(np.prod(res)), np.int64)
+    want[cells] = 1
+    # S[x, y, z] = wanted cells in [0, x) x [0, y) x [0, z) (flat id: x fastest)
+    s = np.zeros((res[2] + 1, res[1] + 1, res[0] + 1), np.int64)
+    s[1:, 1:, 1:] = want.reshape(res[2], res[1], res[0]).cumsum(0).cumsum(1).cumsum(2)
+    a, b = i0, i1 + 1
+    count = (s[b[:, 2], b[:, 1], b[:, 0]] - s[a[:, 2], b[:, 1], b[:, 0]] - s[b[:, 2], a[:, 1], b[:, 0]]
+             - s[b[:, 2], b[:, 1], a[:, 0]] + s[a[:, 2], a[:, 1], b[:, 0]] + s[a[:, 2], b[:, 1], a[:, 0]]
+             + s[b[:, 2], a[:, 1], a[:, 0]] - s[a[:, 2], a[:, 1], a[:, 0]])
+    return count > 0
+
+
 def _resolve_params(params: dict) -> dict:
     unknown = set(params) - set(DEFAULT_PARAMS)
     if unknown:
@@ -763,7 +937,7 @@ def _resolve_params(params: dict) -> dict:
 def _grid_geometry(scene, p):
     """lo (3,), cell_size (3,), resolution (3,) int64 over the scene bounds,
     padded by 1e-4 of the diagonal so that surfaces on the bounds are inside."""
-    lo, hi = scene.bounds()
+    lo, hi = _scene_bounds(scene)
     pad = 1e-4 * max(float(np.linalg.norm(hi - lo)), 1e-3)
     lo, hi = lo - pad, hi + pad
     ext = hi - lo

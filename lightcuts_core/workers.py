@@ -129,13 +129,14 @@ def shade_tile(points, xy, forest, scene, tracer, offset_scale, settings, visibi
     from .reference import reference_shade
     if settings.reference:
         return reference_shade(points, scene, tracer, offset_scale)
+    floor = float(settings.error_floor_luminance or 0.0)   # (the render sets it: error_floor.py)
     if settings.block_cuts:
         return refine_block_cuts(points, xy, forest, scene, tracer, settings.error, settings.max_cut,
                                  offset_scale, block_size=settings.block_size,
                                  split_cut=settings.block_split_cut, visibility=visibility,
-                                 coherence=settings.block_coherence)
+                                 coherence=settings.block_coherence, floor=floor)
     return refine_cuts(points, forest, scene, tracer, settings.error, settings.max_cut, offset_scale,
-                       visibility=visibility, full_visibility=full_visibility)
+                       visibility=visibility, full_visibility=full_visibility, floor=floor)
 
 
 def worker_command() -> list:

@@ -101,3 +101,14 @@ def test_missing_file_is_an_error(tmp_path):
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
     assert "no such file" in proc.stderr
+
+
+def test_adaptive_grid_flag_parses():
+    from lightcuts_addon.cli import build_parser
+    parser = build_parser()
+    assert parser.parse_args(["x.blend", "-o", "out"]).adaptive_grid is None        # the file's setting
+    assert parser.parse_args(["x.blend", "-o", "out", "--adaptive-grid", "off"]).adaptive_grid == "off"
+    with pytest.raises(SystemExit):
+        parser.parse_args(["x.blend", "-o", "out", "--adaptive-grid", "maybe"])
+    assert parser.parse_args(["x.blend", "-o", "out", "--error-floor", "0.05"]).error_floor == 0.05
+    assert parser.parse_args(["x.blend", "-o", "out"]).error_floor is None

@@ -67,6 +67,15 @@ def test_render_settings_mapping(empty_scene):
     assert not make_settings(props).visibility_grid
     props.use_visibility_grid = True
     assert make_settings(props).visibility_grid
+    assert props.use_adaptive_grid and make_settings(props).visibility_grid_adaptive  # on by default
+    props.use_adaptive_grid = False
+    assert not make_settings(props).visibility_grid_adaptive
+    props.use_adaptive_grid = True
+    ERROR_FLOOR_DEFAULT = RenderSettings.default("error_floor")
+    assert make_settings(props).error_floor == pytest.approx(ERROR_FLOOR_DEFAULT)
+    props.error_floor = 0.05
+    assert make_settings(props).error_floor == pytest.approx(0.05)
+    props.error_floor = ERROR_FLOOR_DEFAULT
     props.use_lower_bounds = True
     # block cuts on too: the core's one rule applies (per-pixel cuts, a warning)
     st = make_settings(props)

@@ -121,7 +121,7 @@ def test_lazy_bounds_in_block_cuts(monkeypatch, tmp_path, grid):
     scene = testscenes.partition_room(1000, 48, 36)
     renderer = Renderer(scene, threads=1)
     settings = RenderSettings(block_cuts=True, visibility_grid=grid, visibility_cache_dir=str(tmp_path),
-                              threads=1)
+                              visibility_grid_adaptive=False, threads=1)
     runs, counted = exact_and_lazy_runs(monkeypatch, renderer, settings, blockcuts, "_group_errors")
     assert counted[1] < 0.85 * counted[0]
     hit = runs["exact"].alpha > 0

@@ -58,6 +58,38 @@ def test_defaults_are_the_render_settings(monkeypatch):
              "block_size": "block_size", "visibility_grid": "visibility_grid", "vpls": "vpl_count",
              "bounces": "indirect_bounces", "vpl_clamp": "vpl_clamp", "threads": "threads",
              "processes": "processes", "seed": "seed", "lower_bounds": "lower_bounds",
-             "indirect": "indirect", "reference": "reference"}
+             "indirect": "indirect", "reference": "reference", "error_floor": "error_floor",
+             "adaptive_grid": "visibility_grid_adaptive"}
     for arg, field in names.items():
         assert seen[arg] == RenderSettings.default(field), arg
+
+
+@pytest.mark.parametrize("flags, adaptive", [((), True), (("--no-adaptive-grid",), False),
+                                             (("--adaptive-grid",), True)])
+def test_adaptive_grid_flag(scene_file, tmp_path, monkeypatch, flags, adaptive):
+    from lightcuts_core import cli
+    seen = []
+    real = cli.Renderer.render
+
+    def spy(self, settings, **kw):
+        seen.append(settings)
+        return real(self, settings, **kw)
+
+    monkeypatch.setattr(cli.Renderer, "render", spy)
+    out = tmp_path / "out.exr"
+    assert main(["render", scene_file, "-o", str(out), "--quiet", "--threads", "1", *flags]) == 0
+    assert seen[0].visibility_grid and seen[0].visibility_grid_adaptive is adaptive
+
+
+def test_error_floor_flag(scene_file, tmp_path, monkeypatch):
+    from lightcuts_core import cli
+    from lightcuts_core.settings import RenderSettings
+    ERROR_FLOOR_DEFAULT = RenderSettings.default("error_floor")
+    seen = []
+    real = cli.Renderer.render
+    monkeypatch.setattr(cli.Renderer, "render", lambda self, st, **kw: (seen.append(st), real(self, st, **kw))[1])
+    assert main(["render", scene_file, "-o", str(tmp_path / "a.exr"), "--quiet", "--threads", "1"]) == 0
+    assert main(["render", scene_file, "-o", str(tmp_path / "b.exr"), "--quiet", "--threads", "1",
+                 "--error-floor", "0.05"]) == 0
+    assert seen[0].error_floor == ERROR_FLOOR_DEFAULT and seen[1].error_floor == 0.05
+    assert main(["render", scene_file, "-o", str(tmp_path / "c.exr"), "--quiet", "--error-floor", "-1"]) == 2

@@ -193,7 +193,8 @@ def test_bounds_hold_for_the_clamped_g():
     assert np.all(ub <= plain)
 
 
-@pytest.mark.parametrize("mode", [dict(block_cuts=True), dict(block_cuts=False, visibility_grid=True),
+@pytest.mark.parametrize("mode", [dict(block_cuts=True),
+                                  dict(block_cuts=False, visibility_grid=True, visibility_grid_adaptive=False),
                                   dict(block_cuts=False, lower_bounds=True)])
 def test_extensions_render_indirect_light(mode):
     renderer = Renderer(testscenes.cornell_box(64, 32, 24))

@@ -46,12 +46,14 @@ def scene_and_reference(request):
 # (The visibility grid is on by default; these modes turn it off.)
 MODES = {"plain": dict(block_cuts=False, visibility_grid=False),
          "block": dict(block_cuts=True, visibility_grid=False)}
-# With the seed's visibility grid (sec. 3.1), alone and with block cuts.
-GRID_MODES = {"grid": dict(block_cuts=False, visibility_grid=True),
-              "grid+block": dict(block_cuts=True, visibility_grid=True)}
+# With the seed's visibility grid (sec. 3.1), alone and with block cuts:
+# the whole grid (the adaptive frame grid builds a part of it: test_visgrid_frame.py).
+GRID_MODES = {"grid": dict(block_cuts=False, visibility_grid=True, visibility_grid_adaptive=False),
+              "grid+block": dict(block_cuts=True, visibility_grid=True, visibility_grid_adaptive=False)}
 # Lower bounds by shaft culling (seed sec. 3.1), alone and with the grid.
 LOWER_MODES = {"lower": dict(block_cuts=False, lower_bounds=True, visibility_grid=False),
-               "lower+grid": dict(block_cuts=False, lower_bounds=True, visibility_grid=True)}
+               "lower+grid": dict(block_cuts=False, lower_bounds=True, visibility_grid=True,
+                                  visibility_grid_adaptive=False)}
 
 
 def _relative_errors(result, reference):

@@ -1,0 +1,261 @@
+"""The adaptive visibility grid of one frame: the cells it needs, built only
+where they pay for themselves in this frame.
+
+The visibility grid (visgrid.py, seed sec. 3.1) costs S_c * L_k shadow rays
+per (cell, node) pair marked invisible, for every surface cell of the
+scene, before the first pixel. Built whole, it cost 38 s on Blender's
+default cube for a 0.3 s render (the world's 4,096 directions, nothing in
+the scene that can block them) and more than it saves on the first render
+of every benchmark scene. Here the frame decides:
+
+1. Needed cells: the cells of the frame's shading points (their flat ids in
+   the grid that ``VisibilityGrid.build`` lays over the scene). Only those
+   can change this frame's image.
+2. Cached cells: ``VisibilityGrid`` marks per cell are view-independent,
+   so the cells built by earlier renders (other cameras, other frames of
+   a static scene) are loaded from one cache file per scene state and only
+   the missing cells are considered.
+3. The pilot (once per scene state, its figures cached with the cells):
+   a few random missing cells (PILOT_FRACTION of the shading points: 1%,
+   at least PILOT_MIN_POINTS, PILOT_MIN_CELLS to PILOT_MAX_CELLS cells) are shaded
+   with the render's own settings without the grid, counting the shadow
+   rays and how many were blocked. The grid can only save refinements
+   below blocked rays: when fewer than MIN_BLOCKED_FRACTION of them are
+   blocked, no cell is built (the default cube: 0 blocked). Otherwise the
+   pilot cells are built (CPU seconds per cell, ``cost``) and shaded again
+   with them: ``saving``, the CPU seconds saved per shading point, is the
+   plain pilot's CPU seconds per point times the fraction of its cut that
+   the grid removes (the refinement's work follows the cut size; the
+   difference of two CPU timings of a small pilot is too noisy).
+4. The decision per missing cell c holding n_c of the frame's shading
+   points: build it when it pays back in this frame,
+
+       n_c * saving > cost,
+
+   so that the grid plus its preprocess is never slower than no grid,
+   first render included (up to the pilot and the estimates' noise).
+   Cells that do not pay stay unbuilt (nothing is invisible from them:
+   plain Lightcuts there); a later render with more shading points in them
+   (a closer camera, a larger image) may build them.
+
+The times are process CPU seconds (this process's threads), so that other
+work on a shared machine changes them little; the pilot runs before the
+tiles, alone. With ``RenderSettings(visibility_grid_adaptive=False)`` the
+whole grid is built instead (``VisibilityGrid.load_or_build``), for
+animations where the scene stays and the camera moves.
+
+Cache file: ``visgrid-frame-<key>.npz`` in the grid's cache folder, key as
+``VisibilityGrid.cache_key`` (geometry, lights, forest, build parameters;
+never the camera) with its own tag: the built cells and their marks, the
+cells tried (built or found without surface) and the pilot's figures.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import time
+
+import numpy as np
+
+from . import cache as _cache
+from .visgrid import CACHE_PREFIX, VisibilityGrid, flat_cell_ids, grid_geometry, merged
+
+FRAME_FORMAT = 1
+PILOT_FRACTION = 0.01       # of the frame's shading points, in whole cells
+PILOT_MIN_POINTS = 256
+PILOT_MIN_CELLS = 8
+PILOT_MAX_CELLS = 48
+MIN_BLOCKED_FRACTION = 0.05  # fewer blocked shadow rays: the grid cannot pay
+MAX_BATCHES = 3             # builds per render (the cost is re-measured on each)
+
+
+@dataclasses.dataclass
+class PilotFigures:
+    """What the pilot measured (per scene state, cached): blocked_fraction
+    of the plain pilot's shadow rays; cost CPU seconds per built cell;
+    saving CPU seconds per shading point with the grid (<= 0: none);
+    points and cells of the pilot; seconds the pilot took (CPU)."""
+
+    blocked_fraction: float
+    cost: float
+    saving: float
+    points: int
+    cells: int
+    seconds: float
+
+    def pays(self, n_points: np.ndarray) -> np.ndarray:
+        """(M,) bool for cells holding n_points (M,) shading points:
+        n_c * saving > cost."""
+        if not (self.saving > 0 and np.isfinite(self.cost)):
+            return np.zeros(np.shape(n_points), bool)
+        return np.asarray(n_points) * self.saving > self.cost
+
+
+class _CountingTracer:
+    """A Tracer that counts the shadow rays traced and blocked."""
+
+    def __init__(self, tracer):
+        self._tracer = tracer
+        self.rays = 0
+        self.blocked = 0
+
+    def occluded(self, origin, direction, tfar, threads=None):
+        blocked = self._tracer.occluded(origin, direction, tfar, threads=threads)
+        self.rays += int(blocked.size)
+        self.blocked += int(np.count_nonzero(blocked))
+        return blocked
+
+    def __getattr__(self, name):
+        return getattr(self._tracer, name)
+
+
+def _frame_key(scene, forest) -> str:
+    return "frame-" + VisibilityGrid.cache_key(scene, forest)
+
+
+def _load(path, key, forest, warnings):
+    """(grid or None, tried (M,) int64, PilotFigures or None) from the cache
+    entry at path; a damaged entry or one that does not fit the scene
+    (cache.load_entry, VisibilityGrid._from_arrays' checks, the frame
+    fields' own) is reported in warnings and ignored (rebuilt, replaced)."""
+    empty = None, np.zeros(0, np.int64), None
+    try:
+        data = _cache.load_entry(path)
+        if data is None:
+            return empty
+        if str(data.get("key", "")) != key:
+            raise _cache.DamagedEntry("its key does not match its name")
+        if "frame_format" not in data or int(data["frame_format"]) != FRAME_FORMAT:
+            raise _cache.DamagedEntry(f"frame format, expected {FRAME_FORMAT}")
+        tried = np.asarray(data["cells_tried"])
+        if tried.dtype.kind not in "iu" or tried.ndim != 1:
+            raise _cache.DamagedEntry("cells_tried is not a list of cell ids")
+        try:
+            figures = json.loads(str(data["pilot"]))
+            pilot = PilotFigures(**figures) if figures else None
+        except (ValueError, TypeError) as exc:
+            raise _cache.DamagedEntry(f"unreadable pilot figures: {exc}") from None
+        grid = VisibilityGrid._from_arrays(data, forest, key) if int(data["n_cells"]) > 0 else None
+    except (_cache.DamagedEntry, KeyError) as exc:
+        warnings.append(f"Visibility grid: the cache entry {path} is damaged ({exc}); "
+                        "it was rebuilt and replaced")
+        return empty
+    return grid, tried.astype(np.int64), pilot
+
+
+def _save(path, key, grid, tried, pilot, warnings):
+    arrays = dict(key=np.asarray(key), frame_format=np.asarray(FRAME_FORMAT),
+                  cells_tried=np.asarray(tried, np.int64),
+                  pilot=np.asarray(json.dumps(dataclasses.asdict(pilot) if pilot else {})),
+                  n_cells=np.asarray(0 if grid is None else grid.n_cells))
+    if grid is not None:
+        grid.key = key
+        arrays.update(grid._to_arrays())
+        arrays["key"] = np.asarray(key)
+    folder = os.path.dirname(os.path.abspath(path))
+    try:
+        _cache.save_npz(path, **arrays)
+        _cache.evict(folder, prefix=CACHE_PREFIX, keep=path)
+    except (OSError, ValueError) as exc:            # a read-only cache is not fatal
+        reason = getattr(exc, "strerror", None) or str(exc)
+        warnings.append(f"Visibility grid: cannot save the preprocess in the cache folder {folder} "
+                        f"({reason}); it is recomputed at every render (set LIGHTCUTS_CACHE_DIR "
+                        "to a writable folder)")
+
+
+def frame_grid(scene, forest, tracer, points, shade, cache_dir=None, cancel=None, seed=0):
+    """The visibility grid for this frame's shading points, or None.
+
+    scene, forest: the direct lights the grid is built on; points:
+    ShadingPoints of the frame; shade(index (Q,) int64, grid or None,
+    tracer) shades those points with the render's settings (the pilot's
+    renders; its result is discarded). Returns (grid or None, stats dict:
+    cells_needed, cells_cached, cells_built, pilot figures, seconds,
+    warnings: what went wrong with the cache, as VisibilityGrid.load_or_build's)."""
+    c_start = time.process_time()
+    lo, cell_size, res = grid_geometry(scene)
+    key = _frame_key(scene, forest)
+    folder = cache_dir or _cache.default_cache_dir()
+    path = os.path.join(folder, f"{CACHE_PREFIX}frame-{key[6:46]}.npz")
+    warnings = []
+    grid, tried, pilot = _load(path, key, forest, warnings)
+
+    point_cell = flat_cell_ids(points.position, lo, cell_size, res)
+    needed, per_cell = np.unique(point_cell[point_cell >= 0], return_counts=True)
+    missing = ~np.isin(needed, tried)
+    stats = dict(cells_needed=int(needed.size), cells_cached=int(needed.size - missing.sum()), cells_built=0,
+                 pilot=None, from_cache=pilot is not None)
+    changed = False
+    if missing.any() and pilot is None:
+        pilot, pilot_grid, pilot_cells = _pilot(scene, forest, tracer, points, point_cell, needed[missing],
+                                                per_cell[missing], shade, cancel, seed)
+        grid = merged(grid, pilot_grid) if pilot_grid is not None else grid
+        tried = np.union1d(tried, pilot_cells)
+        missing &= ~np.isin(needed, pilot_cells)
+        stats["cells_built"] += pilot_cells.size if pilot_grid is not None else 0
+        changed = True
+    for _ in range(MAX_BATCHES):
+        pays = missing & ~np.isin(needed, tried)
+        pays[pays] = pilot.pays(per_cell[pays]) if pilot is not None else False
+        build = needed[pays]
+        if build.size == 0:
+            break
+        c0 = time.process_time()
+        new = VisibilityGrid.build(scene, forest, tracer, cancel=cancel, cells=build)
+        if build.size >= pilot.cells:
+            # A bigger batch spreads the build's fixed work: a better cost,
+            # kept for later renders; cells that pay at the new cost are
+            # built in the next batch, so that the next render of this
+            # view finds nothing more to build.
+            pilot.cost = (time.process_time() - c0) / build.size
+        grid = merged(grid, new)
+        tried = np.union1d(tried, build)
+        stats["cells_built"] += int(build.size)
+        changed = True
+    if changed:
+        _save(path, key, grid, tried, pilot, warnings)
+    if grid is not None:
+        grid.key, grid.path = key, path
+        grid.from_cache = not changed
+        grid.warnings = warnings
+    stats["warnings"] = warnings
+    stats["pilot"] = dataclasses.asdict(pilot) if pilot else None
+    stats["cells_in_grid"] = 0 if grid is None else grid.n_cells
+    stats["seconds"] = time.process_time() - c_start
+    return grid, stats
+
+
+def _pilot(scene, forest, tracer, points, point_cell, cells, per_cell, shade, cancel, seed):
+    """Measure what the grid saves and costs on a few random cells of
+    ``cells`` (M,) (holding per_cell (M,) shading points). Returns
+    (PilotFigures, the pilot cells' grid or None, pilot cell ids)."""
+    c0 = time.process_time()
+    rng = np.random.default_rng([seed, 7211])
+    order = rng.permutation(cells.size)
+    target = max(PILOT_MIN_POINTS, PILOT_FRACTION * point_cell.size)
+    n = max(int(np.searchsorted(np.cumsum(per_cell[order]), target) + 1), PILOT_MIN_CELLS)
+    pick = np.sort(cells[order[:min(n, PILOT_MAX_CELLS, cells.size)]])
+    index = np.flatnonzero(np.isin(point_cell, pick))
+    counting = _CountingTracer(tracer)
+    t0 = time.process_time()
+    plain = shade(index, None, counting)
+    t_plain = time.process_time() - t0
+    blocked = counting.blocked / max(counting.rays, 1)
+    if blocked < MIN_BLOCKED_FRACTION:
+        return (PilotFigures(blocked, float("inf"), 0.0, int(index.size), int(pick.size),
+                             time.process_time() - c0), None, pick)
+    t0 = time.process_time()
+    grid = VisibilityGrid.build(scene, forest, tracer, cancel=cancel, cells=pick)
+    cost = (time.process_time() - t0) / max(pick.size, 1)
+    with_grid = shade(index, grid, tracer)
+    # CPU saved per point: the plain pilot's time per point times the
+    # fraction of the cut that the grid removes (the refinement's work
+    # follows its cut; two CPU timings of a small pilot are too noisy on a
+    # shared machine to subtract).
+    cut_plain = float(np.mean(plain.cut_size)) if index.size else 0.0
+    cut_grid = float(np.mean(with_grid.cut_size)) if index.size else 0.0
+    saving = t_plain / max(index.size, 1) * (1.0 - cut_grid / cut_plain) if cut_plain > 0 else 0.0
+    return (PilotFigures(blocked, cost, saving, int(index.size), int(pick.size), time.process_time() - c0),
+            grid, pick)

@@ -1,0 +1,237 @@
+"""The adaptive visibility grid of a frame (visgrid_frame.py): cells built
+on demand, only where they pay, cached per cell."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from lightcuts_core import testscenes, workers
+from lightcuts_core.lightcuts import LightForest
+from lightcuts_core.raytrace import Tracer
+from lightcuts_core.render import Renderer, RenderSettings
+from lightcuts_core.visgrid import (VisibilityGrid, cell_samples, false_invisible_rate, flat_cell_ids,
+                                    grid_geometry, merged)
+from lightcuts_core.visgrid_frame import PilotFigures, frame_grid
+
+from test_visgrid import MAX_FALSE_RATE
+
+LUM = np.array([0.2126, 0.7152, 0.0722])
+
+
+@pytest.fixture(scope="module")
+def partition():
+    scene = testscenes.partition_room(2000, width=32, height=24)
+    forest = LightForest.build(scene)
+    tracer = Tracer(scene.tri_vertices)
+    full = VisibilityGrid.build(scene, forest, tracer, max_depth=0)   # (only its cell list)
+    yield scene, forest, tracer, full.cell_flat
+    tracer.close()
+
+
+def test_cells_build_only_those_cells_with_the_same_quality(partition):
+    scene, forest, tracer, surface_cells = partition
+    rng = np.random.default_rng(5)
+    pick = np.sort(rng.choice(surface_cells, 200, replace=False))
+    grid = VisibilityGrid.build(scene, forest, tracer, cells=pick)
+    assert np.all(np.isin(grid.cell_flat, pick)) and grid.n_cells >= 0.95 * pick.size
+    assert grid.stats["cells_requested"] == pick.size
+    # behind the partitions many clusters are invisible (the whole grid: ~60 %)
+    assert grid.invisible_fraction > 0.3, grid.stats
+    chk = false_invisible_rate(grid, scene, forest, tracer, n_pairs=3000, points=128, lights=16, seed=99)
+    assert chk["checked"] >= 2000
+    assert chk["rate"] <= MAX_FALSE_RATE, chk
+    # cells not built know nothing: nothing is invisible from them
+    other = np.setdiff1d(surface_cells, pick)[:50]
+    lo, cs, res = grid_geometry(scene)
+    ijk = np.stack([other % res[0], (other // res[0]) % res[1], other // (res[0] * res[1])], 1)
+    centre = lo + (ijk + 0.5) * cs
+    assert np.all(grid.cell_of(centre) == -1)
+
+
+def test_cell_samples_lie_in_their_cells(partition):
+    scene, _, _, surface_cells = partition
+    lo, cs, res = grid_geometry(scene)
+    pick = np.sort(surface_cells[::37])
+    pos, nrm, v_pos, v_nrm, v_cell, poly_cell = cell_samples(scene.tri_vertices, lo, cs, res, pick, 2000.0,
+                                                             np.random.default_rng(1))
+    assert pos.shape[0] > 10 * pick.size
+    assert np.all(np.isin(flat_cell_ids(pos, lo, cs, res), pick))
+    assert np.array_equal(flat_cell_ids(v_pos, lo, cs, res), v_cell)
+    assert np.allclose(np.linalg.norm(nrm, axis=1), 1) and np.allclose(np.linalg.norm(v_nrm, axis=1), 1)
+    assert set(np.unique(poly_cell)) <= set(pick)
+
+
+def test_merged_grid_answers_as_its_parts(partition):
+    scene, forest, tracer, surface_cells = partition
+    a_cells, b_cells = surface_cells[0::3], surface_cells[1::3]
+    a = VisibilityGrid.build(scene, forest, tracer, cells=a_cells)
+    b = VisibilityGrid.build(scene, forest, tracer, cells=b_cells)
+    m = merged(a, b)
+    assert np.array_equal(m.cell_flat, np.union1d(a.cell_flat, b.cell_flat))
+    rng = np.random.default_rng(2)
+    lo, hi = scene.bounds()
+    pos = lo + rng.random((5000, 3)) * (hi - lo)
+    node = rng.integers(0, forest.rep.shape[0], 5000)
+    in_a, in_b = a.cell_of(pos) >= 0, b.cell_of(pos) >= 0
+    assert in_a.any() and in_b.any()
+    expect = np.where(in_a, a.invisible_at(pos, node), b.invisible_at(pos, node))
+    assert np.array_equal(m.invisible_at(pos, node), expect)
+    assert merged(None, b) is b
+
+
+def test_pilot_figures_decide_per_cell():
+    fig = PilotFigures(blocked_fraction=0.5, cost=0.01, saving=1e-4, points=10, cells=2, seconds=0.0)
+    assert list(fig.pays(np.array([50, 100, 101, 1000]))) == [False, False, True, True]
+    none = dataclasses.replace(fig, saving=0.0)
+    assert not none.pays(np.array([10 ** 9])).any()
+    assert not dataclasses.replace(fig, cost=float("inf")).pays(np.array([10 ** 9])).any()
+
+
+def _frame(scene, width, height):
+    """The frame's shading points and pixels, and a shade(index, grid,
+    tracer) for frame_grid, as the Renderer has them."""
+    renderer = Renderer(scene, threads=1)
+    captured = {}
+
+    def capture(setup, points, xy, settings, cancel=None):
+        captured.update(points=points, xy=xy, settings=settings, setup=setup)
+        raise KeyboardInterrupt  # (stop the render: only the shading points are wanted)
+
+    renderer.frame_visibility = capture
+    with pytest.raises(KeyboardInterrupt):
+        renderer.render(RenderSettings(threads=1))
+    calls = []
+
+    def shade(index, grid, tracer):
+        calls.append((index.size, grid is not None))
+        return workers.shade_tile(captured["points"].take(index), captured["xy"][index], renderer.forest, scene,
+                                  tracer, renderer.offset_scale, captured["settings"], grid, None)
+
+    return renderer, captured["points"], shade, calls
+
+
+def test_no_cell_where_no_shadow_ray_is_blocked(tmp_path):
+    """A floor and a wall, no occluder: the pilot finds no blocked shadow
+    ray and builds nothing; the next render reads that from the cache and
+    runs no pilot."""
+    tiny = testscenes.tiny_scene(96, 72)
+    rng = np.random.default_rng(0)
+    n = 200
+    scene = dataclasses.replace(
+        tiny, tri_vertices=tiny.tri_vertices[:4], tri_normals=tiny.tri_normals[:4], tri_material=tiny.tri_material[:4],
+        omni_position=np.float32(np.c_[rng.uniform(-1.5, 1.5, (n, 2)), rng.uniform(1, 2.5, n)]),
+        omni_intensity=np.full((n, 3), 0.05, np.float32), omni_spot_axis=np.tile(np.float32([0, 0, -1]), (n, 1)),
+        omni_spot_cos_half=np.full(n, -2.0, np.float32), omni_spot_blend=np.zeros(n, np.float32)).validate()
+    renderer, points, shade, calls = _frame(scene, 96, 72)
+    grid, stats = frame_grid(scene, renderer.forest, renderer.tracer, points, shade, cache_dir=str(tmp_path))
+    assert grid is None and stats["cells_built"] == 0 and stats["cells_needed"] > 20
+    assert stats["pilot"]["blocked_fraction"] < 0.01 and calls == [(stats["pilot"]["points"], False)]
+    calls.clear()
+    grid, stats = frame_grid(scene, renderer.forest, renderer.tracer, points, shade, cache_dir=str(tmp_path))
+    assert grid is None and stats["cells_built"] == 0 and stats["from_cache"] and calls == []
+    renderer.close()
+
+
+def test_cells_that_pay_are_built_and_cached(tmp_path):
+    """Partitions hide most lights: the pilot measures a saving, the cells
+    that pay are built (the pilot's among them), the cut falls; the next
+    render of the view builds nothing and runs no pilot."""
+    scene = testscenes.partition_room(2000, 160, 120)
+    renderer, points, shade, calls = _frame(scene, 160, 120)
+    grid, stats = frame_grid(scene, renderer.forest, renderer.tracer, points, shade, cache_dir=str(tmp_path))
+    pilot = stats["pilot"]
+    assert pilot["blocked_fraction"] > 0.3 and pilot["saving"] > 0 and np.isfinite(pilot["cost"])
+    assert [g for _, g in calls] == [False, True]                  # plain, then with the pilot cells
+    assert grid is not None and grid.n_cells == stats["cells_built"] >= pilot["cells"]
+    lo, cs, res = grid_geometry(scene)
+    cells = flat_cell_ids(points.position, lo, cs, res)
+    needed, n_points = np.unique(cells, return_counts=True)
+    assert np.all(np.isin(grid.cell_flat, needed))
+    # the cells left out hold fewer points than the built ones, on average
+    built = np.isin(needed, grid.cell_flat)
+    if not built.all():
+        assert n_points[built].mean() > n_points[~built].mean()
+    calls.clear()
+    again, stats2 = frame_grid(scene, renderer.forest, renderer.tracer, points, shade, cache_dir=str(tmp_path))
+    assert calls == [] and stats2["cells_built"] == 0 and stats2["cells_cached"] == stats["cells_built"]
+    assert np.array_equal(again.cell_flat, grid.cell_flat) and np.array_equal(again.marks, grid.marks)
+    renderer.close()
+
+
+def test_adaptive_render_against_the_reference_and_warm_cache(tmp_path):
+    """The default render (adaptive grid) keeps the error targets against
+    the exact reference; a second render with the cache gives the same
+    image without building a cell."""
+    scene = testscenes.partition_room(2000, 160, 120)
+    renderer = Renderer(scene, threads=1)
+    ref = renderer.render(RenderSettings(reference=True, threads=1))
+    cold = renderer.render(RenderSettings(error=0.005, threads=1, visibility_cache_dir=str(tmp_path)))
+    frame = cold.stats["visibility_frame"]
+    assert frame["cells_built"] > 0 and cold.stats["visibility_grid"]
+    warm = renderer.render(RenderSettings(error=0.005, threads=1, visibility_cache_dir=str(tmp_path)))
+    assert warm.stats["visibility_frame"]["cells_built"] == 0 and warm.stats["visibility_from_cache"]
+    np.testing.assert_array_equal(warm.radiance, cold.radiance)
+    plain = renderer.render(RenderSettings(error=0.005, threads=1, visibility_grid=False))
+    lum_ref = ref.radiance @ LUM
+    lit = lum_ref > 1e-3 * np.median(lum_ref[lum_ref > 0])
+
+    def rel(res):
+        return np.abs(res.radiance @ LUM - lum_ref)[lit] / lum_ref[lit]
+
+    # the sampled marks add no error beyond plain Lightcuts' own (the same
+    # settings without the grid), and the cut falls where cells were built
+    assert rel(cold).mean() <= 1.1 * rel(plain).mean() + 1e-4, (rel(cold).mean(), rel(plain).mean())
+    assert np.percentile(rel(cold), 99) <= 1.1 * np.percentile(rel(plain), 99) + 1e-3
+    assert (rel(cold) > 0.1).sum() <= (rel(plain) > 0.1).sum()
+    assert cold.stats["cut_mean"] < plain.stats["cut_mean"]
+    renderer.close()
+
+
+def test_cancel_during_the_pilot_gives_an_empty_image(tmp_path):
+    scene = testscenes.partition_room(500, 64, 48)
+    renderer = Renderer(scene, threads=1)
+    calls = []
+
+    def cancel():
+        calls.append(1)
+        return len(calls) > 1     # (the first check is the render's own start)
+
+    res = renderer.render(RenderSettings(threads=1, visibility_cache_dir=str(tmp_path)), cancel=cancel)
+    assert res.cancelled and not res.radiance.any()
+    renderer.close()
+
+
+@pytest.mark.parametrize("damage", ["garbage", "truncated", "altered", "cells_tried_float"])
+def test_damaged_frame_entry_rebuilt_with_a_warning(tmp_path, damage):
+    """The frame grid's cache entry goes through cache.load_entry and
+    VisibilityGrid._from_arrays' checks: a damaged one is one warning, the
+    same cells are built again and the entry replaced."""
+    import os
+    from lightcuts_core import cache
+    scene = testscenes.partition_room(2000, 160, 120)
+    renderer, points, shade, calls = _frame(scene, 160, 120)
+    args = (scene, renderer.forest, renderer.tracer, points, shade)
+    good, stats = frame_grid(*args, cache_dir=str(tmp_path))
+    assert good is not None and not stats["warnings"]
+    path = good.path
+    if damage == "garbage":
+        open(path, "wb").write(b"not a zip")
+    elif damage == "truncated":
+        open(path, "r+b").truncate(os.path.getsize(path) // 2)
+    else:
+        with np.load(path) as npz:
+            data = {k: npz[k] for k in npz.files}
+        if damage == "altered":     # (the stored checksum kept: np.savez, not cache.save_npz)
+            data["marks_packed"] = np.full_like(data["marks_packed"], 0xFF)
+            np.savez_compressed(path, **data)
+        else:
+            data.pop(cache.CHECKSUM)
+            data["cells_tried"] = data["cells_tried"].astype(np.float32)
+            cache.save_npz(path, **data)
+    again, stats = frame_grid(*args, cache_dir=str(tmp_path))
+    assert len(stats["warnings"]) == 1 and "damaged" in stats["warnings"][0] and path in stats["warnings"][0]
+    assert again.warnings == stats["warnings"]
+    third, stats = frame_grid(*args, cache_dir=str(tmp_path))
+    assert not stats["warnings"] and third.from_cache and stats["cells_built"] == 0
+    renderer.close()
