@@ -16,8 +16,8 @@ How it works (``LightcutsRenderEngine.view_update`` / ``view_draw`` call
 - The scene is exported once (``ViewportExport``) and then updated from
   ``depsgraph.updates``: a moved or edited light, or the world, re-exports
   only the lights (the light forest is rebuilt; the BVH kept); a material
-  only the materials and the emission lights; a mesh edited or moved
-  re-exports the geometry (and rebuilds the BVH). Changes to the Lightcuts
+  only the materials and the emission lights; a moved object only its own
+  triangles, an edited mesh the whole geometry (both rebuild the BVH). Changes to the Lightcuts
   settings restart with the new settings.
 - Rendering happens in ``lightcuts_core.progressive.ProgressiveSession``'s
   thread, never in Blender's main thread: passes of 1/16, 1/4 and full
@@ -200,9 +200,11 @@ class _RecordingTable(MaterialTable):
         return idx
 
 
-def classify_updates(updates) -> set:
+def classify_updates(updates, moved: set | None = None) -> set:
     """What a batch of depsgraph updates changed: a subset of {'geometry',
-    'materials', 'lights', 'settings'}."""
+    'materials', 'lights', 'settings'}, and 'edited' when the geometry
+    changed otherwise than by moving objects; ``moved`` receives the names
+    of the geometry objects that moved."""
     import bpy
     kinds = set()
     for u in updates:
@@ -211,10 +213,14 @@ def classify_updates(updates) -> set:
             if item.type == 'LIGHT':
                 kinds.add('lights')
             elif item.type in GEOMETRY_TYPES:
-                if u.is_updated_transform or u.is_updated_geometry:
+                if u.is_updated_geometry:
+                    kinds |= {'geometry', 'edited'}
+                elif u.is_updated_transform:
                     kinds.add('geometry')
+                    if moved is not None:
+                        moved.add(item.name)
             elif item.type != 'CAMERA' and u.is_updated_transform:
-                kinds |= {'geometry', 'lights'}  # e.g. an empty instancing a collection
+                kinds |= {'geometry', 'edited', 'lights'}  # e.g. an empty instancing a collection
         elif isinstance(item, bpy.types.Light):
             kinds.add('lights')
         elif isinstance(item, bpy.types.World):
@@ -223,9 +229,9 @@ def classify_updates(updates) -> set:
             kinds.add('materials')
         elif isinstance(item, (bpy.types.Mesh, bpy.types.Curve, bpy.types.MetaBall)):
             if u.is_updated_geometry:  # (a material edit tags its meshes' shading only)
-                kinds.add('geometry')
+                kinds |= {'geometry', 'edited'}
         elif isinstance(item, bpy.types.Collection):
-            kinds |= {'geometry', 'lights'}
+            kinds |= {'geometry', 'edited', 'lights'}
         elif isinstance(item, (bpy.types.NodeTree, bpy.types.Image)):
             kinds |= {'materials', 'lights'}
         elif isinstance(item, bpy.types.Scene):
@@ -242,25 +248,34 @@ class ViewportExport:
 
     def __init__(self, depsgraph, props):
         self.warnings: list = []
-        self.counts = {"geometry": 0, "materials": 0, "lights": 0}
+        # full geometry exports, moved objects re-exported alone, materials, lights
+        self.counts = {"geometry": 0, "objects": 0, "materials": 0, "lights": 0}
         self._budgets = None
         self.refresh(depsgraph, props, {'geometry', 'lights'})
 
-    def refresh(self, depsgraph, props, kinds) -> set:
+    def refresh(self, depsgraph, props, kinds, moved=None) -> set:
         """Re-export the parts ``kinds`` names (geometry implies materials;
-        new light budgets imply lights). Returns the parts re-exported."""
+        new light budgets imply lights). ``moved``: names of objects that
+        only moved (classify_updates): when that is all the geometry change,
+        only their triangles are exported again (``_splice``). Returns the
+        parts re-exported."""
         budgets = (int(props.light_budget), int(props.emission_budget), int(props.seed))
         kinds = set(kinds)
         if budgets != self._budgets:
             kinds |= {'lights', 'emission'}
             self._budgets = budgets
-        if 'geometry' in kinds:
+        if 'geometry' in kinds and 'edited' not in kinds and moved and self._splice(depsgraph, moved):
+            kinds.add('emission')  # (the moved objects' emitters move too)
+            self.counts['objects'] += 1
+        elif 'geometry' in kinds:
             self._export_geometry(depsgraph)
             kinds |= {'materials', 'emission'}
+            self.counts['geometry'] += 1
         elif 'materials' in kinds:
             if not self._export_materials(depsgraph):
                 self._export_geometry(depsgraph)  # a material was removed: start over
                 kinds.add('geometry')
+                self.counts['geometry'] += 1
             kinds.add('emission')
         if 'emission' in kinds:
             d, s, e, names = self._material_arrays
@@ -270,7 +285,7 @@ class ViewportExport:
             self._export_lights(depsgraph)
         self.warnings = (self._mesh_warnings + self._material_warnings + self._light_warnings
                          + self._emission_warnings)
-        for k in ('geometry', 'materials', 'lights'):
+        for k in ('materials', 'lights'):
             self.counts[k] += k in kinds
         return kinds
 
@@ -288,7 +303,43 @@ class ViewportExport:
         self._mesh_warnings = list(meshes.warnings)
         self._set_materials(table)
 
+    def _splice(self, depsgraph, names) -> bool:
+        """Export again only the triangles of the objects ``names`` (moved)
+        and put them in place of theirs (tri_object tells which triangles
+        are whose). False (nothing changed) when that cannot be done
+        exactly: an object drawn more than once or instanced, objects
+        without ids, per-corner attributes, or a material not seen before."""
+        objs = self._objects
+        tri_object = objs["tri_object"]
+        if tri_object is None or objs.get("corner_attributes"):
+            return False
+        index = {n: i for i, n in enumerate(objs["object_names"])}
+        if len(index) != len(objs["object_names"]) or any(n not in index for n in names):
+            return False
+        drawn = dict.fromkeys(names, 0)
+        for inst in depsgraph.object_instances:
+            name = inst.object.name
+            if name in drawn:
+                if inst.is_instance:
+                    return False
+                drawn[name] += 1
+        if any(n != 1 for n in drawn.values()):
+            return False
+        n_materials = len(self._table.infos)
+        part = export_meshes(_OnlyObjects(depsgraph, set(names)), self._table)
+        if len(self._table.infos) != n_materials or part.tri_object is None or part.attributes:
+            return False
+        remap = np.array([index[n] for n in part.object_names], np.int32)
+        keep = ~np.isin(tri_object, [index[n] for n in names])
+        cat = np.concatenate
+        self.tri_vertices = np.ascontiguousarray(cat([self.tri_vertices[keep], part.tri_vertices]))
+        self.tri_normals = np.ascontiguousarray(cat([self.tri_normals[keep], part.tri_normals]))
+        self.tri_material = np.ascontiguousarray(cat([self.tri_material[keep], part.tri_material]))
+        objs["tri_object"] = np.ascontiguousarray(cat([tri_object[keep], remap[part.tri_object]]))
+        return True
+
     def _set_materials(self, table):
+        self._table = table
         self._material_order = list(table.order)
         self._material_arrays = table.arrays()
         self._material_fields = {**table.surface_arrays(), **table.program_fields(),
@@ -350,6 +401,19 @@ class ViewportExport:
             raise ExportError(f"Invalid scene: {exc}") from None
 
 
+class _OnlyObjects:
+    """A depsgraph's object instances of some objects only (for export_meshes)."""
+
+    def __init__(self, depsgraph, names):
+        self._depsgraph, self._names = depsgraph, names
+
+    @property
+    def object_instances(self):
+        for inst in self._depsgraph.object_instances:  # (each valid while it is the current one)
+            if not inst.is_instance and inst.object.name in self._names:
+                yield inst
+
+
 # -- settings ------------------------------------------------------------------------
 def viewport_settings(props):
     """scene.lightcuts -> the viewport's RenderSettings: the render settings
@@ -390,8 +454,10 @@ class ViewportState:
                 self.export = ViewportExport(depsgraph, props)
                 kinds = {'geometry'}
             else:
-                kinds = classify_updates(depsgraph.updates if updates is None else updates)
-                kinds = self.export.refresh(depsgraph, props, kinds - {'settings'}) if kinds else set()
+                moved = set()
+                kinds = classify_updates(depsgraph.updates if updates is None else updates, moved)
+                kinds = (self.export.refresh(depsgraph, props, kinds - {'settings'}, moved)
+                         if kinds else set())
             settings = viewport_settings(props)
             self.error = None
         except ExportError as exc:

@@ -298,11 +298,29 @@ def test_incremental_updates(addon, empty_scene):
         assert stats["bvh_builds"] == 1 and counts["geometry"] == 1 and counts["materials"] >= 1
         np.testing.assert_array_equal(painted.image[..., :3], _expected(vp))
 
-        box.location.x += 0.7                       # geometry moves: a new BVH
+        box.location.x += 0.7                       # an object moves: its triangles alone, a new BVH
         bpy.context.evaluated_depsgraph_get().update()
         shifted = vp.final()
-        assert stats["bvh_builds"] == 2 and counts["geometry"] == 2
+        assert stats["bvh_builds"] == 2 and counts["geometry"] == 1 and counts["objects"] == 1
         np.testing.assert_array_equal(shifted.image[..., :3], _expected(vp))
+        from lightcuts_addon.export.scene import export_scene
+        f12 = export_scene(bpy.context.evaluated_depsgraph_get()).scene
+        mine = vp.state.export
+        def rows(v, m, o, names):  # triangles as sorted rows (the order differs)
+            key = np.c_[v.reshape(len(v), -1), m, np.array(names)[o] == "Box"]
+            return key[np.lexsort(key.T[::-1])]
+        np.testing.assert_array_equal(
+            rows(mine.tri_vertices, mine.tri_material, mine._objects["tri_object"],
+                 mine._objects["object_names"]),
+            rows(f12.tri_vertices, f12.tri_material, f12.tri_object, f12.object_names))
+
+        mesh = box.data                              # geometry edited: everything again
+        mesh.vertices[0].co.z -= 0.2
+        mesh.update()
+        bpy.context.evaluated_depsgraph_get().update()
+        edited = vp.final()
+        assert stats["bvh_builds"] == 3 and counts["geometry"] == 2 and counts["objects"] == 1
+        np.testing.assert_array_equal(edited.image[..., :3], _expected(vp))
     finally:
         vp.close()
     assert vp.state.session is None
