@@ -307,15 +307,17 @@ def test_visibility_grid_keeps_the_targets(scene_and_reference, mode, grid_cache
 
 
 def test_visibility_grid_shrinks_cuts_in_deep_shadow(grid_cache):
+    # (the whole grid: at 64x48 too few pixels share a cell for the
+    # adaptive grid to build many cells; test_visgrid_frame.py tests it)
     scene = testscenes.partition_room(2000, 64, 48)
     renderer = Renderer(scene)
     plain = renderer.render(RenderSettings(block_cuts=False, visibility_grid=False))
-    grid = renderer.render(RenderSettings(block_cuts=False, visibility_grid=True,
+    grid = renderer.render(RenderSettings(block_cuts=False, visibility_grid=True, visibility_grid_adaptive=False,
                                           visibility_cache_dir=grid_cache))
     assert grid.stats["cut_mean"] < 0.7 * plain.stats["cut_mean"]
     # Built once, then reused from the cache by a new renderer of the scene.
     again = Renderer(scene).render(RenderSettings(block_cuts=False, visibility_grid=True,
-                                                  visibility_cache_dir=grid_cache))
+                                                  visibility_grid_adaptive=False, visibility_cache_dir=grid_cache))
     assert again.stats["visibility_from_cache"]
     np.testing.assert_array_equal(again.radiance, grid.radiance)
 
