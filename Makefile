@@ -6,7 +6,7 @@ STAMP := $(VENV)/.deps-stamp
 OUT := out
 
 .PHONY: venv test render render-core bench bench-extensions bench-bounds bench-indirect bench-workers \
-	bench-shafts bench-visgrid bench-lighttree bench-cycles bench-gi bench-export bench-viewport bench-dof bench-textures extension check-images clean
+	bench-shafts bench-visgrid bench-lighttree bench-cycles bench-gi bench-export bench-viewport bench-dof bench-textures bench-cluster extension cluster check-images clean
 
 venv: $(STAMP)
 
@@ -74,6 +74,15 @@ bench-dof: $(STAMP)              # depth of field's cost per sample
 
 bench-textures: $(STAMP)         # per-hit materials' (textures, normal maps) cost
 	$(PY) tools/bench/bench_textures.py
+
+bench-cluster: $(STAMP)          # tiles on local:1 and local:2, bytes sent, model of 8-128 workers
+	$(PY) tools/bench/bench_cluster.py --repeat 1 --width 256 --height 128
+
+# The optional cluster engine (dask.distributed) into .venv (make venv
+# installs it too: it is in requirements.txt for the tests); elsewhere:
+# pip install "lightcuts-blender[cluster]".
+cluster: $(STAMP)
+	$(PY) -m pip install --quiet "dask==2026.8.0" "distributed==2026.8.0"
 
 # Installable extension zips, one per platform, into dist/.
 extension: $(STAMP)

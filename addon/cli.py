@@ -126,6 +126,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--vpl-budget", type=_int_in(0, 4194304), help="VPLs to deposit (0 = 8 x the direct lights, at least 4096)")
     p.add_argument("--bounces", type=_int_in(1, 32), help=f"diffuse bounces of the indirect light (default: the file's, "
                         f"{S.default('indirect_bounces')})")
+    p.add_argument("--scheduler",
+                   help="render on a Dask cluster: tcp://HOST:8786 (a running scheduler) or local:N (N worker "
+                        "processes here); one frame: its tiles are tasks; several frames: each frame is a task "
+                        "(exported here, rendered on a worker). Needs the cluster extra (make cluster)")
     return p
 
 
@@ -335,56 +339,148 @@ def render_frames(args) -> int:
     except ValueError as exc:
         return _fail(f"--frames: {exc}")
     stem = os.path.splitext(os.path.basename(blend))[0]
+    if args.scheduler:
+        from lightcuts_core import cluster
+        try:
+            cluster.parse_scheduler(args.scheduler)
+            cluster.connect(args.scheduler)
+        except (ValueError, cluster.ClusterError) as exc:
+            return _fail(str(exc))
+        engine.SCHEDULER = args.scheduler
+        if len(frames) > 1:
+            return _render_frames_on_cluster(args, scene, frames, out_dir, stem)
     failures = 0
     for frame in frames:
         _check_interrupt()
         _STATE["where"] = f" at frame {frame}"
         scene.frame_set(frame)
         _select_engine(scene)  # drivers/handlers must not have switched it
-        exr = os.path.join(out_dir, f"{stem}_{frame:04d}.exr")
-        png = os.path.join(out_dir, f"{stem}_{frame:04d}.png")
-        t0 = time.perf_counter()
-        engine.LAST_RENDER = {}
-        tmp_exr = _temp_name(exr)
-
-        def render_exr(tmp):
-            scene.render.filepath = tmp
-            try:
-                bpy.ops.render.render(write_still=True)
-            except RuntimeError as exc:  # (the render itself failed)
-                raise _FrameFailed(str(exc).strip().removeprefix("Error: ")) from None
-            _check_interrupt()
-            record = engine.LAST_RENDER
-            if record.get("error") or record.get("result") is None:
-                raise _FrameFailed(record.get("error") or "no result")
-
         try:
-            _written(exr, tmp_exr, render_exr)
-            _written(png, _temp_name(png), lambda tmp: _save_png(scene, engine.LAST_RENDER["result"], tmp))
-        except _FrameFailed as exc:
-            failures += 1
-            print(f"frame {frame}: FAILED: {exc}", flush=True)
-            continue
+            failures += not _render_and_write(args, scene, frame, out_dir, stem)
         except OutputError as exc:  # (disk full: the next frames would fail too)
             return _fail(f"frame {frame}: {exc}; stopped (the previous file, if any, is intact)", 1)
-        finally:
-            scene.render.filepath = exr
+    return 1 if failures else 0
+
+
+def _render_and_write(args, scene, frame, out_dir, stem) -> bool:
+    """Render the current frame through Blender's pipeline (the engine),
+    write its EXR and PNG (temporary files renamed into place) and print its
+    summary line; False if the frame failed, OutputError if a file could
+    not be written."""
+    import bpy
+
+    from lightcuts_addon import engine
+
+    exr = os.path.join(out_dir, f"{stem}_{frame:04d}.exr")
+    png = os.path.join(out_dir, f"{stem}_{frame:04d}.png")
+    t0 = time.perf_counter()
+    engine.LAST_RENDER = {}
+    tmp_exr = _temp_name(exr)
+
+    def render_exr(tmp):
+        scene.render.filepath = tmp
+        try:
+            bpy.ops.render.render(write_still=True)
+        except RuntimeError as exc:  # (the render itself failed)
+            raise _FrameFailed(str(exc).strip().removeprefix("Error: ")) from None
+        _check_interrupt()
         record = engine.LAST_RENDER
-        elapsed = time.perf_counter() - t0
-        stats = record["stats"]
-        lights = f"{stats.get('lights', 0)} lights"
-        if stats.get("vpls"):
-            lights = (f"{stats.get('lights_direct', 0)} lights + {stats['vpls']} VPLs (clamp "
-                      f"{stats.get('vpl_clamp', 0):.3g} m removes {100 * stats.get('vpl_clamped_energy', 0):.1f}%)")
-        print(f"frame {frame}: {lights} | avg cut {stats.get('cut_mean', 0):.1f} "
-              f"| max cut {stats.get('cut_max', 0)} | {elapsed:.2f} s | {exr} | {png}"
-              + (" | CANCELLED" if record.get("cancelled") else ""), flush=True)
-        if args.phases:
-            phases = {"export": stats.get("time_export", 0.0)}
-            phases.update({k[5:]: v for k, v in stats.items()
-                           if k.startswith("time_") and k not in ("time_export", "time_render",
-                                                                  "time_blender_total")})
-            print("  phases: " + ", ".join(f"{k} {v:.2f} s" for k, v in phases.items()), flush=True)
+        if record.get("error") or record.get("result") is None:
+            raise _FrameFailed(record.get("error") or "no result")
+
+    try:
+        _written(exr, tmp_exr, render_exr)
+        _written(png, _temp_name(png), lambda tmp: _save_png(scene, engine.LAST_RENDER["result"], tmp))
+    except _FrameFailed as exc:
+        print(f"frame {frame}: FAILED: {exc}", flush=True)
+        return False
+    finally:
+        scene.render.filepath = exr
+    record = engine.LAST_RENDER
+    elapsed = time.perf_counter() - t0
+    stats = record["stats"]
+    lights = f"{stats.get('lights', 0)} lights"
+    if stats.get("vpls"):
+        lights = (f"{stats.get('lights_direct', 0)} lights + {stats['vpls']} VPLs (clamp "
+                  f"{stats.get('vpl_clamp', 0):.3g} m removes {100 * stats.get('vpl_clamped_energy', 0):.1f}%)")
+    print(f"frame {frame}: {lights} | avg cut {stats.get('cut_mean', 0):.1f} "
+          f"| max cut {stats.get('cut_max', 0)} | {elapsed:.2f} s | {exr} | {png}"
+          + (" | CANCELLED" if record.get("cancelled") else ""), flush=True)
+    if args.phases:
+        phases = {"export": stats.get("time_export", 0.0)}
+        phases.update({k[5:]: v for k, v in stats.items()
+                       if k.startswith("time_") and k not in ("time_export", "time_render",
+                                                              "time_blender_total")})
+        print("  phases: " + ", ".join(f"{k} {v:.2f} s" for k, v in phases.items()), flush=True)
+    return True
+
+
+def _render_frames_on_cluster(args, scene, frames, out_dir, stem) -> int:
+    """Frames as tasks (cluster.render_frames): each frame exported here
+    (a few frames ahead, FRAMES_PER_THREAD per worker thread), its BVH,
+    light trees and tiles on a worker, the visibility grid one task per
+    scene state; each result is then written through Blender's pipeline as
+    a local render's (the engine exports the frame again and takes the
+    cluster's result instead of rendering)."""
+    from lightcuts_addon import engine
+    from lightcuts_addon.export import ExportError
+    from lightcuts_addon.export.scene import export_scene
+    from lightcuts_core import cluster
+    from lightcuts_core.camera import region_pixels
+    from lightcuts_core.output import OutputError
+
+    import bpy
+
+    props = scene.lightcuts
+    settings = engine.make_settings(props)
+    export_failures: dict = {}
+
+    def exported():
+        for frame in frames:
+            scene.frame_set(frame)
+            try:
+                lc = export_scene(bpy.context.evaluated_depsgraph_get(), props).scene
+            except ExportError as exc:
+                export_failures[frame] = str(exc)
+                continue
+            border = engine._border_rect(scene, lc.width, lc.height)
+            pixels = None if border == (0, 0, lc.width, lc.height) else region_pixels(*border)
+            yield frame, lc, pixels
+
+    failures = 0
+    # (Ctrl-C / SIGTERM: every future cancelled, then _Interrupted as for local frames)
+    results = cluster.render_frames(exported(), settings, cancel=lambda: _SIGNAL["number"] is not None)
+    original = engine.core_render
+    try:
+        reported = set()
+
+        def report_export_failures(before):
+            nonlocal failures
+            for frame in sorted(f for f in export_failures if f < before and f not in reported):
+                reported.add(frame)
+                failures += 1
+                print(f"frame {frame}: FAILED: {export_failures[frame]}", flush=True)
+
+        for frame, result in results:
+            report_export_failures(frame)
+            _check_interrupt()
+            _STATE["where"] = f" at frame {frame}"
+            # The engine writes the cluster's result (its own export gives
+            # the passes, border and colour management of this frame).
+            engine.core_render = lambda *a, _result=result, **k: _result
+            scene.frame_set(frame)
+            _select_engine(scene)
+            try:
+                failures += not _render_and_write(args, scene, frame, out_dir, stem)
+            except OutputError as exc:
+                return _fail(f"frame {frame}: {exc}; stopped (the previous file, if any, is intact)", 1)
+        _check_interrupt()
+        report_export_failures(float("inf"))
+    except cluster.ClusterError as exc:
+        return _fail(str(exc), 1)
+    finally:
+        engine.core_render = original
+        results.close()   # (Ctrl-C: every future cancelled)
     return 1 if failures else 0
 
 

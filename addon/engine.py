@@ -20,6 +20,11 @@ LAST_RENDER: dict = {}
 # as if Esc had been pressed (cancel_requested).
 INTERRUPT = threading.Event()
 
+# The Dask scheduler every render's tiles go to (lightcuts-render
+# --scheduler tcp://HOST:8786 or local:N; lightcuts_core/cluster.py); None:
+# this machine.
+SCHEDULER: str | None = None
+
 
 def core_render(scene, settings, progress=None, cancel=None, **kwargs):
     """lightcuts_core.render.render (a seam so tests can observe the call);
@@ -44,7 +49,7 @@ def make_settings(props):
         visibility_grid_adaptive=bool(props.use_adaptive_grid),
         lower_bounds=bool(props.use_lower_bounds),
         indirect=bool(props.use_indirect), indirect_bounces=int(props.indirect_bounces),
-        vpl_count=int(props.vpl_budget), vpl_clamp=float(props.vpl_clamp))
+        vpl_count=int(props.vpl_budget), vpl_clamp=float(props.vpl_clamp), scheduler=SCHEDULER)
 
 
 class LightcutsRenderEngine(bpy.types.RenderEngine):

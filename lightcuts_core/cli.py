@@ -51,12 +51,19 @@ def render_command(args) -> int:
                               visibility_grid=args.visibility_grid,
                               visibility_grid_adaptive=args.adaptive_grid, lower_bounds=args.lower_bounds,
                               indirect=args.indirect, vpl_count=args.vpls, indirect_bounces=args.bounces,
-                              vpl_clamp=args.vpl_clamp)
+                              vpl_clamp=args.vpl_clamp, scheduler=args.scheduler)
     try:
         settings.validate()
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    if settings.scheduler:
+        from .cluster import ClusterError, connect
+        try:
+            connect(settings.scheduler)   # (a clear error now, not a fallback to threads later)
+        except ClusterError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
     from .memory import NotEnoughMemory
     try:
         renderer = Renderer(scene, threads=settings.threads, seed=settings.seed)
@@ -65,7 +72,7 @@ def render_command(args) -> int:
             result = renderer.render(settings, progress=progress)
         finally:
             renderer.close()
-    except KeyboardInterrupt:
+    except KeyboardInterrupt:  # (on a cluster: every future cancelled first, cluster.py)
         print("\ninterrupted: nothing written", file=sys.stderr)
         return 130
     except (NotEnoughMemory, MemoryError) as exc:
@@ -159,6 +166,9 @@ def main(argv=None) -> int:
     r.add_argument("--threads", type=_int_at_least(1, 1024), default=S.default("threads"), help="worker threads (default: all cores)")
     r.add_argument("--processes", action=argparse.BooleanOptionalAction, default=S.default("processes"),
                    help="tiles in one worker process per thread (default); --no-processes: threads")
+    r.add_argument("--scheduler", default=None,
+                   help="tiles on a Dask cluster: tcp://HOST:8786 (a running scheduler) or local:N (a local "
+                        "cluster of N worker processes); needs the cluster extra (make cluster)")
     r.add_argument("--seed", type=int, default=S.default("seed"))
     r.add_argument("--width", type=_int_at_least(1, 65536), default=None)
     r.add_argument("--height", type=_int_at_least(1, 65536), default=None)

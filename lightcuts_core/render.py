@@ -353,15 +353,23 @@ class Renderer:
                 if stopped:  # tiles queued but not started are dropped
                     pending = {f for f in pending if not f.cancel()}
 
-    def _run_in_workers(self, setup, visibility, full_visibility, tile_task, n_tiles, tile_done, should_stop):
-        """Refine the tiles in the shared pool of self.threads worker
-        processes (workers.py); returns the tiles not done after a stop.
-        Their CPU, Embree CPU and rays are added to this renderer's, their
-        shafts (lower bounds) to full_visibility's counts."""
+    def _run_in_workers(self, settings, setup, visibility, full_visibility, tile_task, n_tiles, tile_done,
+                        should_stop):
+        """Refine the tiles in the tile runner chosen once here: the Dask
+        cluster of settings.scheduler (cluster.py) or the shared pool of
+        self.threads worker processes (workers.py); returns the tiles not
+        done after a stop. Their CPU, Embree CPU and rays are added to this
+        renderer's, their shafts (lower bounds) to full_visibility's counts."""
         worker_setup = _workers.WorkerSetup(setup.scene, setup.forest, visibility, full_visibility,
                                             self.offset_scale)
-        _workers.check_memory(self.threads, worker_setup)
-        pool = _workers.shared_pool(self.threads)
+        if settings.scheduler:
+            from . import cluster
+            pool = cluster.tile_pool(settings.scheduler)
+        else:
+            _workers.check_memory(self.threads, worker_setup)
+            pool = _workers.shared_pool(self.threads)
+        self.tile_runner = pool  # (its stats: the cluster's scatter figures)
+        self.workers_label = getattr(pool, "label", f"{self.threads} processes")
 
         def on_done(i, res, cpu, embree_cpu, rays):
             self.worker_cpu_seconds += cpu
@@ -562,15 +570,16 @@ class Renderer:
 
         worker_cpu0 = self.worker_cpu_seconds
         remaining = list(range(n_tiles))
-        in_workers = settings.processes and self.threads > 1 and n_tiles > 1
+        in_workers = bool(settings.scheduler) or (settings.processes and self.threads > 1 and n_tiles > 1)
         if in_workers:
             try:
-                remaining = self._run_in_workers(setup, visibility, full_visibility, tile_task, n_tiles,
-                                                 tile_done, should_stop)
+                remaining = self._run_in_workers(settings, setup, visibility, full_visibility, tile_task,
+                                                 n_tiles, tile_done, should_stop)
             except _workers.WorkerError as exc:
                 remaining = getattr(exc, "unfinished", remaining)
                 in_workers = False
-                result.warnings.append(f"The tiles rendered in threads, not in worker processes: {exc}")
+                where = "on the cluster" if settings.scheduler else "in worker processes"
+                result.warnings.append(f"The tiles rendered in threads, not {where}: {exc}")
         if remaining and not cancelled:
             self._run_in_threads(remaining, shade, tile_done, should_stop)
 
@@ -606,7 +615,7 @@ class Renderer:
             "frame_white": float(floor_white),
             "block_size_mean": float(s_block[hit_mask].mean()) if hit_mask.any() else 0.0,
             "tiles_done": done, "tiles": n_tiles,
-            "workers": (f"{self.threads} processes" if in_workers
+            "workers": (self.workers_label if in_workers
                         else f"{self.threads} thread{'s' if self.threads > 1 else ''}"),
             # CPU seconds the worker processes spent on this render (not in
             # this process's time.process_time)

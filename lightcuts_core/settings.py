@@ -50,6 +50,9 @@ class RenderSettings:
     # threads is serialised by Python's lock); False: in threads. One
     # thread always renders in this process.
     processes: bool = True
+    # Tiles on a Dask cluster instead (cluster.py): "tcp://HOST:8786" or
+    # "local:N" (a LocalCluster of N worker processes); None: this machine.
+    scheduler: str | None = None
     seed: int = _setting(0, 0)
     reference: bool = False
     # Coherent block cuts (De Bodt & Dutre 2008, sec. 3.2): one cut per
@@ -136,6 +139,9 @@ class RenderSettings:
         from .camera import filter_weights
         import numpy as np
         filter_weights(np.zeros((1, 2)), self.filter, self.filter_width)  # checks the name
+        if self.scheduler is not None:
+            from .cluster import parse_scheduler
+            parse_scheduler(self.scheduler)
         return self
 
     def resolve(self) -> tuple["RenderSettings", list]:
