@@ -145,7 +145,9 @@ def main(argv=None) -> int:
 
     scene = conference_scene(n_lights=args.lights, width=args.width, height=args.height)
     cache = args.cache or tempfile.mkdtemp(prefix="lightcuts-bench-cluster-")
-    settings = RenderSettings(indirect=True, vpl_count=args.vpls, visibility_cache_dir=cache)
+    # (the whole visibility grid, from its cache, as when docs/CLUSTER.md was measured)
+    settings = RenderSettings(indirect=True, vpl_count=args.vpls, visibility_cache_dir=cache,
+                              visibility_grid_adaptive=False)
     print(f"# conference room {args.width}x{args.height}, {args.lights} lights, indirect light, "
           f"tiles {settings.tile_size} px; {os.cpu_count()} cores here, load average "
           f"{os.getloadavg()[0]:.1f} (other work on the machine)")
