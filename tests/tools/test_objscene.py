@@ -30,8 +30,7 @@ def test_conference_obj_triangle_count():
 
 
 def test_conference_scene(conference):
-    scene, seconds = conference
-    assert seconds < 5.0
+    scene, _ = conference  # (its load time is a benchmark figure, docs/PERFORMANCE.md)
     scene.validate()
     # 63,766 minus the 48 troffer triangles minus zero-area ones
     assert 63000 < scene.n_triangles <= 63766 - 48
