@@ -18,7 +18,8 @@ from .raytrace import Tracer, default_threads
 from .scene import Scene, face_normals, with_camera
 from .settings import RenderSettings
 from .shading import ShadingPoints, luminance
-from .shadow import shadow_offset
+from .shadow import has_transparency, shadow_offset
+from .specular import trace_camera_paths
 from .surface import SurfaceHit, evaluate_surface
 from .timing import PhaseTimer, merge_timings
 from . import memory as _memory
@@ -61,6 +62,9 @@ class RenderResult:
     block_size: np.ndarray | None = None
     # (H,W,3) the VPLs' part of radiance (settings.indirect), else None
     indirect: np.ndarray | None = None
+    # (H,W,3) emitted radiance seen by camera and specular rays (emissive
+    # surfaces), part of radiance; None only in results made elsewhere
+    emission: np.ndarray | None = None
     # What the user should know (e.g. worker processes failed: threads used)
     warnings: list = dataclasses.field(default_factory=list)
     # aovs.AOVImages of settings.aovs (None when none asked)
@@ -68,9 +72,15 @@ class RenderResult:
 
     @property
     def direct(self) -> np.ndarray:
-        """(H,W,3) radiance without the indirect light (the background
-        included, as in radiance)."""
-        return self.radiance if self.indirect is None else self.radiance - self.indirect
+        """(H,W,3) the lights' direct light at every shading point of a pixel
+        (camera hits and specular paths) and the world background seen:
+        radiance - indirect - emission."""
+        out = self.radiance
+        if self.indirect is not None:
+            out = out - self.indirect
+        if self.emission is not None:
+            out = out - self.emission
+        return out
 
     def summary(self) -> str:
         s = self.stats
@@ -393,7 +403,7 @@ class Renderer:
             stats[f"time_{phase}"] = float(self.timings.get(phase, 0.0))
         stats["time_total"] = time.perf_counter() - t_start
         return RenderResult(zeros(3), zeros(), zeros(), zeros(), zeros(), stats, cancelled=True,
-                            block_size=zeros())
+                            block_size=zeros(), emission=zeros(3))
 
     def render(self, settings: RenderSettings | None = None,
                progress: Callable[[float, Tile], None] | None = None,
@@ -411,8 +421,14 @@ class Renderer:
             # stops them too, with an empty image)
             setup = self.light_setup(settings, cancel)
             visibility = None
+            grid_warning = None
             if settings.visibility_grid and not settings.visibility_grid_adaptive and not settings.reference:
-                visibility = self.visibility_grid(settings.visibility_cache_dir, setup, cancel)
+                if has_transparency(self.scene):
+                    # (its sampled shadow rays treat every surface as opaque)
+                    grid_warning = ("Invisible clusters (the visibility grid) are off: the scene has "
+                                    "partly transparent surfaces (alpha < 1), which it does not see through")
+                else:
+                    visibility = self.visibility_grid(settings.visibility_cache_dir, setup, cancel)
         except Cancelled:
             return self._cancelled_result(t_start)
         scene, forest = setup.scene, setup.forest
@@ -444,24 +460,28 @@ class Renderer:
             origin, direction = generate_rays(scene, px, py)
             if lens_uv is not None:  # depth of field: rays through the aperture
                 origin, direction = thin_lens_rays(scene, origin, direction, lens_uv.reshape(-1, 2))
-            origin = origin + direction * np.float32(scene.clip_start)
-            hits = self.tracer.intersect(origin, direction)
-            hits.t[hits.t > scene.clip_end] = np.inf
-            hits.tri[~np.isfinite(hits.t)] = -1
-            hit, points, _surface = surface_points(scene, self.tri_normal_geo, origin, direction, hits)
-        if setup.vpls is not None and len(setup.vpls) and setup.clamped_energy is None and hit.size:
+            # Camera rays and their specular continuations (specular.py):
+            # the shading points of every sample, sorted by sample.
+            paths = trace_camera_paths(scene, self.tracer, self.tri_normal_geo, origin, direction,
+                                       surface_points, settings.path_limits(), self.offset_scale)
+            points, point_sample = paths.points, paths.sample
+        if setup.vpls is not None and len(setup.vpls) and setup.clamped_energy is None and len(points):
             with timer("vpl_generation"):
                 setup.clamped_energy = self._clamped_energy(setup, points)
 
         n_samples = xs.size * spp
         pixel_of_sample = np.repeat(np.arange(xs.size), spp)
         sample_tile = np.repeat(tile_id, spp)
-        # Per-sample results; misses keep the background.
-        s_radiance = np.broadcast_to(scene.world_color.astype(np.float64), (n_samples, 3)).copy()
-        s_alpha = np.zeros(n_samples)
-        s_alpha[hit] = 1.0
+        # Per-sample results: the background and emission seen along the
+        # paths, plus (as tiles finish) the light at their shading points.
+        s_emission = paths.emission
+        s_radiance = paths.background + s_emission
+        s_light = np.zeros((n_samples, 3))    # the shading points' light (lum: error bound's scale)
+        s_alpha = paths.alpha
+        s_points = np.bincount(point_sample, minlength=n_samples)
         s_cut = np.zeros(n_samples)
         s_rays = np.zeros(n_samples)
+        s_errsum = np.zeros(n_samples)
         s_err = np.zeros(n_samples)
         s_indirect = np.zeros((n_samples, 3)) if scene.n_vpl else None
 
@@ -471,36 +491,45 @@ class Renderer:
         shadow_rays = np.zeros((h, w), np.float32)
         error_bound = np.zeros((h, w), np.float32)
         block_size = np.zeros((h, w), np.float32)
+        emission = np.zeros((h, w, 3), np.float32)
         s_block = np.zeros(n_samples)
         indirect = np.zeros((h, w, 3), np.float32) if scene.n_vpl else None
         result = RenderResult(radiance, alpha, cut_size, shadow_rays, error_bound, {}, block_size=block_size,
-                              indirect=indirect, warnings=list(notes))
-        sample_xy = np.stack([np.repeat(xs, spp)[hit], np.repeat(ys, spp)[hit]], axis=1)
-        if settings.aovs:  # data passes of the primary hits (aovs.py)
+                              indirect=indirect, emission=emission, warnings=list(notes))
+        if grid_warning:
+            result.warnings.append(grid_warning)
+        if settings.aovs:  # data passes of the camera rays' first hits (aovs.py)
             from .aovs import resolve_aovs, sample_aovs
             with timer("camera_rays"):
-                result.aovs = resolve_aovs(sample_aovs(scene, settings.aovs, hit, n_samples, hits.tri[hit], points,
-                                                       settings.mist), xs, ys, spp, weights, (h, w), scene)
+                result.aovs = resolve_aovs(sample_aovs(scene, settings.aovs, paths.camera_hit, n_samples,
+                                                       paths.camera_tri, paths.camera_points, settings.mist),
+                                           xs, ys, spp, weights, (h, w), scene)
+        # Pixel of each shading point; (-1, -1) for points reached through
+        # specular paths (they get cuts of their own, workers.shade_tile).
+        sample_xy = np.stack([np.repeat(xs, spp)[point_sample], np.repeat(ys, spp)[point_sample]], axis=1)
+        sample_xy[~paths.primary] = -1
         floor_white = 0.0
         if not settings.reference and settings.error_floor_luminance is None and settings.error_floor > 0:
             with timer("error_floor"):
                 settings, floor_white = self.frame_error_floor(setup, points, settings)
         frame_grid_stats = None
-        if settings.visibility_grid and settings.visibility_grid_adaptive and not settings.reference:
+        if (settings.visibility_grid and settings.visibility_grid_adaptive and not settings.reference
+                and not has_transparency(self.scene)):
             try:
                 with timer("preprocess"):
-                    visibility, frame_grid_stats = self.frame_visibility(setup, points, sample_xy, settings,
-                                                                         cancel)
+                    prim = np.flatnonzero(paths.primary)   # (the camera hits)
+                    visibility, frame_grid_stats = self.frame_visibility(setup, points.take(prim), sample_xy[prim],
+                                                                         settings, cancel)
             except Cancelled:
                 return self._cancelled_result(t_start)
 
-        # Tiles: runs of equal tile id; the shading points of a tile are the
-        # hits among its samples (hit is sorted, samples are in tile order).
+        # Tiles: runs of equal tile id; the shading points of a tile are
+        # those of its samples (point_sample is sorted, samples are in tile order).
         tiles = np.unique(tile_id)
         sample_start = np.searchsorted(sample_tile, tiles, side="left")
         sample_end = np.searchsorted(sample_tile, tiles, side="right")
-        hit_start = np.searchsorted(hit, sample_start)
-        hit_end = np.searchsorted(hit, sample_end)
+        hit_start = np.searchsorted(point_sample, sample_start)
+        hit_end = np.searchsorted(point_sample, sample_end)
 
         def tile_task(i):
             idx = np.arange(hit_start[i], hit_end[i])
@@ -513,22 +542,40 @@ class Renderer:
 
         def finish(i, res):
             a, b = hit_start[i], hit_end[i]
-            sample = hit[a:b]
-            s_radiance[sample] = res.radiance
-            s_cut[sample] = res.cut_size
-            s_rays[sample] = res.shadow_rays
+            s0, s1 = sample_start[i], sample_end[i]
+            # Sum every shading point of a sample (camera hit and specular path).
+            local = point_sample[a:b] - s0
+            m = s1 - s0
+
+            def per_sample(values):
+                values = np.asarray(values, np.float64)
+                if values.ndim == 1:
+                    return np.bincount(local, weights=values, minlength=m)
+                return np.stack([np.bincount(local, weights=values[:, c], minlength=m)
+                                 for c in range(values.shape[1])], axis=1)
+
+            light = per_sample(res.radiance)
+            s_light[s0:s1] = light
+            s_radiance[s0:s1] += light
+            s_cut[s0:s1] = per_sample(res.cut_size)
+            s_rays[s0:s1] = per_sample(res.shadow_rays)
             if s_indirect is not None and res.indirect is not None:
-                s_indirect[sample] = res.indirect
-            lum = luminance(res.radiance)
+                s_indirect[s0:s1] = per_sample(res.indirect)
+            s_errsum[s0:s1] = per_sample(res.error_bound)
+            lum = luminance(light)
             with np.errstate(divide="ignore", invalid="ignore"):
-                s_err[sample] = np.where(res.error_bound > 0, res.error_bound / lum, 0.0)
+                s_err[s0:s1] = np.where(s_errsum[s0:s1] > 0, s_errsum[s0:s1] / lum, 0.0)
             blocks = res.timings.pop("block_size", None)
             res.timings.pop("shafts_tested", None)
             res.timings.pop("shafts_empty", None)
-            s_block[sample] = 1.0 if blocks is None else blocks
+            if blocks is None:
+                s_block[s0:s1] = np.where(s_points[s0:s1] > 0, 1.0, 0.0)
+            else:  # (the largest block among a sample's points)
+                blk = np.zeros(m)
+                np.maximum.at(blk, local, np.asarray(blocks, np.float64))
+                s_block[s0:s1] = blk
             merge_timings(timings, res.timings)
             # Resolve the tile's pixels: filter-weighted mean of their samples.
-            s0, s1 = sample_start[i], sample_end[i]
             pix = pixel_of_sample[s0:s1:spp]
             wgt = weights[s0:s1].reshape(-1, spp)
             norm = wgt.sum(1)
@@ -538,6 +585,7 @@ class Renderer:
                 return (v * ww).sum(1) / norm.reshape(norm.shape + (1,) * (v.ndim - 2))
             yy, xx = ys[pix], xs[pix]
             radiance[yy, xx] = resolve(s_radiance)
+            emission[yy, xx] = resolve(s_emission)
             if indirect is not None:
                 indirect[yy, xx] = resolve(s_indirect)
             alpha[yy, xx] = resolve(s_alpha)
@@ -583,7 +631,7 @@ class Renderer:
         if remaining and not cancelled:
             self._run_in_threads(remaining, shade, tile_done, should_stop)
 
-        hit_mask = s_alpha > 0
+        hit_mask = s_points > 0
         n_pixels = xs.size
         timings["total"] = time.perf_counter() - t_start + sum(self.timings.values())
         result.cancelled = cancelled
@@ -599,6 +647,9 @@ class Renderer:
             "cut_max": int(s_cut.max()) if n_samples else 0,
             "shadow_rays": int(s_rays.sum()),
             "shadow_rays_per_pixel": float(s_rays.sum() / max(n_pixels, 1)),
+            "shading_points": int(len(points)),
+            "secondary_points": int(np.count_nonzero(~paths.primary)),
+            "specular_rays": int(paths.rays),
             "reference": settings.reference, "error": settings.error, "max_cut": settings.max_cut,
             "block_cuts": bool(settings.block_cuts and not settings.reference),
             "visibility_grid": visibility is not None,

@@ -107,6 +107,19 @@ class RenderSettings:
     # Depth of field (scene.camera_aperture_radius > 0): lens samples traced
     # for each of the spp pixel samples (camera.camera_samples).
     lens_samples: int = _setting(16, 1)
+    # Specular paths (specular.py): camera rays continue through mirrors,
+    # glass and alpha up to Cycles' bounce limits (Light Paths; Cycles'
+    # defaults; the add-on passes the scene's).
+    max_bounces: int = _setting(12, 0)
+    glossy_bounces: int = _setting(4, 0)
+    transmission_bounces: int = _setting(12, 0)
+    transparent_bounces: int = _setting(8, 0)
+
+    def path_limits(self):
+        """specular.PathLimits of these settings."""
+        from .specular import PathLimits
+        return PathLimits(self.max_bounces, self.glossy_bounces, self.transmission_bounces,
+                          self.transparent_bounces)
 
     @classmethod
     def default(cls, name: str):

@@ -1,7 +1,16 @@
 """M*G*V of (shading point, light) pairs: the light's unshadowed M*G from
-shading.eval_mg times its binary visibility, one shadow ray per pair whose
-M*G is non-zero. Shared by the Lightcuts refinement and the exact reference,
-so both see the same rays."""
+shading.eval_mg times its visibility, one shadow ray per pair whose M*G is
+non-zero. Shared by the Lightcuts refinement and the exact reference, so
+both see the same rays.
+
+Transparent shadows, as Cycles' (kernel/integrator/shade_shadow.h): in a
+scene with partly covering surfaces (alpha < 1: alpha-cut cards, the
+Transparent BSDF), a shadow ray that something blocks is traced on through
+them, V = prod (1 - alpha) over the surfaces it crosses (up to
+TRANSPARENT_SHADOW_LAYERS of them, then V = 0, as Cycles' transparent
+bounce limit). Any other surface blocks it: glass and mirrors are opaque to
+shadow rays (Cycles' default: direct light through glass is a caustic, which
+Cycles only finds along diffuse bounces)."""
 
 from __future__ import annotations
 
@@ -14,6 +23,62 @@ def shadow_offset(scene) -> float:
     """Distance shadow rays start off the surface (and stop short of the
     light): 1e-4 of the scene's diagonal."""
     return 1e-4 * max(scene.diagonal(), 1e-3)
+
+
+# Partly covering surfaces a shadow ray may cross (Cycles' default
+# max_transparent_bounces).
+TRANSPARENT_SHADOW_LAYERS = 8
+
+
+def has_transparency(scene) -> bool:
+    """True when some material covers less than all of its surface."""
+    alpha = getattr(scene, "mat_alpha", None)
+    return bool(alpha is not None and np.any(np.asarray(alpha) < 1))
+
+
+def transmittance(scene, tracer, origin, direction, tfar, offset_scale,
+                  layers: int = TRANSPARENT_SHADOW_LAYERS) -> np.ndarray:
+    """(R,) float32 visibility of R shadow rays origin (R,3), unit direction
+    (R,3), length tfar (R,) through partly covering surfaces: the product of
+    (1 - alpha) of the surfaces crossed, 0 when an opaque surface (or more
+    than `layers` surfaces) lies in the way. Materials are evaluated at the
+    hits (surface.evaluate_surface)."""
+    from .scene import face_normals
+    from .surface import SurfaceHit, evaluate_surface
+    n = origin.shape[0]
+    vis = np.ones(n, np.float32)
+    live = np.arange(n)
+    o = np.ascontiguousarray(origin, np.float32).copy()
+    d = np.ascontiguousarray(direction, np.float32)
+    left = np.asarray(tfar, np.float32).copy()
+    step = np.float32(offset_scale)
+    for _ in range(layers + 1):
+        if live.size == 0:
+            break
+        hits = tracer.intersect(o[live], d[live], threads=1)
+        inside = np.isfinite(hits.t) & (hits.tri >= 0) & (hits.t < left[live])
+        live, hits_t = live[inside], hits.t[inside]
+        if live.size == 0:
+            break
+        tri = hits.tri[inside].astype(np.int64)
+        u, v = hits.u[inside], hits.v[inside]
+        x = o[live] + d[live] * hits_t[:, None]
+        nn = scene.tri_normals[tri]
+        sn = (1 - u - v)[:, None] * nn[:, 0] + u[:, None] * nn[:, 1] + v[:, None] * nn[:, 2]
+        sn /= np.maximum(np.linalg.norm(sn, axis=1, keepdims=True), 1e-30)
+        surf = evaluate_surface(scene, SurfaceHit(
+            tri=tri, u=u, v=v, position=x.astype(np.float32), direction=d[live],
+            normal=sn.astype(np.float32), geo_normal=face_normals(scene.tri_vertices[tri])))
+        opaque = (surf.alpha >= 1) | (surf.transmission.max(1) > 0) | (surf.mirror.max(1) > 0)
+        vis[live[opaque]] = 0
+        vis[live] *= np.where(opaque, 0, 1 - surf.alpha).astype(np.float32)
+        go = ~opaque & (vis[live] > 0)
+        live, hits_t, x = live[go], hits_t[go], x[go]
+        o[live] = x + d[live] * step
+        left[live] -= hits_t + step
+    else:
+        vis[live] = 0   # (more layers than the limit)
+    return vis
 
 
 def _ray_origins(points, offset_scale):
@@ -65,6 +130,13 @@ def shadowed_mg(kind, points, pt, light, scene, tracer, offset_scale, timer, kno
     with timer("shading"):
         blocked = np.flatnonzero(blocked)
         rows = blocked if all_lit else np.take(lit, blocked)
-        for c in range(3):  # (a channel at a time: eval_mg's fast path is column-major)
-            mg[:, c][rows] = 0
+        if blocked.size and has_transparency(scene):
+            with timer("shadow_rays"):  # (through partly covering surfaces)
+                vis = transmittance(scene, tracer, origin[blocked], direction[blocked], tfar[blocked],
+                                    offset_scale)
+            for c in range(3):
+                mg[:, c][rows] *= vis
+        else:
+            for c in range(3):  # (a channel at a time: eval_mg's fast path is column-major)
+                mg[:, c][rows] = 0
     return mg, pl

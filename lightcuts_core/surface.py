@@ -57,9 +57,10 @@ import numpy as np
 from . import shader_nodes
 
 # Terms of SurfaceSample the renderer honours beyond diffuse, specular,
-# exponent and normal (see the module docstring). The specular-path work
-# adds "alpha", "emission", "mirror", "transmission" as they land.
-RENDERED_TERMS: frozenset = frozenset()
+# exponent and normal (see the module docstring): the specular paths
+# (specular.py) continue mirror and dielectric rays and straight-through
+# alpha, and gather the emission they see.
+RENDERED_TERMS: frozenset = frozenset({"alpha", "emission", "mirror", "transmission"})
 
 
 @dataclasses.dataclass
@@ -107,6 +108,25 @@ class SurfaceSample:
         return int(self.alpha.shape[0])
 
 
+# Phong lobes at least this sharp are delta mirrors (near_specular_to_mirror):
+# point-sampled lights would show as dots in them (Walter et al. 2005 leave
+# such lobes to other methods). n = 2 / roughness^4 - 2: roughness <= ~0.14.
+MIRROR_EXPONENT = 5000.0
+
+
+def near_specular_to_mirror(sample: SurfaceSample, min_exponent: float = MIRROR_EXPONENT) -> SurfaceSample:
+    """Move Phong lobes of exponent >= min_exponent into the mirror weight
+    (rho_s of a normalised Phong lobe is its albedo about the mirror
+    direction): the renderer continues them as reflection rays, and no light
+    shades them. Modifies and returns ``sample``."""
+    sharp = sample.exponent >= min_exponent
+    if sharp.any():
+        sample.mirror = sample.mirror + np.where(sharp[:, None], sample.specular, 0).astype(np.float32)
+        sample.specular = np.where(sharp[:, None], 0, sample.specular).astype(np.float32)
+        sample.exponent = np.where(sharp, 0, sample.exponent).astype(np.float32)
+    return sample
+
+
 def evaluate_surface(scene, hit: SurfaceHit) -> SurfaceSample:
     """The SurfaceSample of ``scene``'s materials at ``hit``."""
     mat = scene.tri_material[hit.tri]
@@ -124,11 +144,11 @@ def evaluate_surface(scene, hit: SurfaceHit) -> SurfaceSample:
     )
     programs = _programs(scene)
     if not programs or len(hit) == 0:
-        return sample
+        return near_specular_to_mirror(sample)
     has_program = np.array([p is not None for p in programs], bool)
     rows_all = np.flatnonzero(has_program[mat])
     if rows_all.size == 0:
-        return sample
+        return near_specular_to_mirror(sample)
     sample.normal = np.array(hit.normal, np.float32, copy=True)
     # group the programmed points by material: one argsort, one split
     order = rows_all[np.argsort(mat[rows_all], kind="stable")]
@@ -139,7 +159,7 @@ def evaluate_surface(scene, hit: SurfaceHit) -> SurfaceSample:
         for name in ("diffuse", "specular", "exponent", "normal", "alpha", "emission", "transmission",
                      "transmission_reflection", "ior"):
             getattr(sample, name)[rows] = getattr(terms, name)
-    return sample
+    return near_specular_to_mirror(sample)
 
 
 def _programs(scene) -> list:

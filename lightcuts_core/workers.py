@@ -51,6 +51,8 @@ import threading
 import time
 import traceback
 
+import numpy as np
+
 START_TIMEOUT = 120.0   # seconds for a new worker to import numpy, embreex and the core
 POLL_SECONDS = 0.1      # the render loop checks cancel at least this often
 CANCEL_GRACE = 1.0      # after Esc, seconds the tiles in flight may take before their workers are stopped
@@ -122,21 +124,70 @@ def shade_tile(points, xy, forest, scene, tracer, offset_scale, settings, visibi
                full_visibility=None):
     """The CutResult of one tile's shading points (ShadingPoints) with pixel
     coordinates xy (P,2): exactly (settings.reference), with coherent block
-    cuts (settings.block_cuts) or with a cut per point. The same function
-    runs in the render's threads and in the worker processes."""
+    cuts (settings.block_cuts) or with a cut per point. Points with xy
+    (-1, -1) were reached through specular paths (specular.py): they are
+    not coherent with their pixel's neighbours and get a cut each, in the
+    same refinement (per-point cuts, the visibility grid and lower bounds as
+    set). The same function runs in the render's threads and in the worker
+    processes."""
     from .blockcuts import refine_block_cuts
     from .lightcuts import refine_cuts
     from .reference import reference_shade
     if settings.reference:
         return reference_shade(points, scene, tracer, offset_scale)
     floor = float(settings.error_floor_luminance or 0.0)   # (the render sets it: error_floor.py)
-    if settings.block_cuts:
-        return refine_block_cuts(points, xy, forest, scene, tracer, settings.error, settings.max_cut,
-                                 offset_scale, block_size=settings.block_size,
-                                 split_cut=settings.block_split_cut, visibility=visibility,
-                                 coherence=settings.block_coherence, floor=floor)
-    return refine_cuts(points, forest, scene, tracer, settings.error, settings.max_cut, offset_scale,
-                       visibility=visibility, full_visibility=full_visibility, floor=floor)
+    if not settings.block_cuts:
+        return refine_cuts(points, forest, scene, tracer, settings.error, settings.max_cut, offset_scale,
+                           visibility=visibility, full_visibility=full_visibility, floor=floor)
+    xy = np.asarray(xy)
+    secondary = xy[:, 0] < 0 if len(xy) else np.zeros(0, bool)
+    if not secondary.any():
+        return _block_cuts(points, xy, forest, scene, tracer, offset_scale, settings, visibility)
+    primary = np.flatnonzero(~secondary)
+    secondary = np.flatnonzero(secondary)
+    res_p = _block_cuts(points.take(primary), xy[primary], forest, scene, tracer, offset_scale, settings,
+                        visibility)
+    res_s = refine_cuts(points.take(secondary), forest, scene, tracer, settings.error, settings.max_cut,
+                        offset_scale, visibility=visibility, full_visibility=full_visibility, floor=floor)
+    return _merge(len(points), (primary, res_p), (secondary, res_s))
+
+
+def _block_cuts(points, xy, forest, scene, tracer, offset_scale, settings, visibility):
+    from .blockcuts import refine_block_cuts
+    return refine_block_cuts(points, xy, forest, scene, tracer, settings.error, settings.max_cut,
+                             offset_scale, block_size=settings.block_size,
+                             split_cut=settings.block_split_cut, visibility=visibility,
+                             coherence=settings.block_coherence,
+                             floor=float(settings.error_floor_luminance or 0.0))
+
+
+def _merge(n, *parts):
+    """One CutResult of n points from (rows, CutResult) parts; the block
+    size of the points with cuts of their own is 1."""
+    from .lightcuts import CutResult
+    radiance = np.zeros((n, 3))
+    cut = np.zeros(n, np.int32)
+    rays = np.zeros(n, np.int32)
+    err = np.zeros(n)
+    indirect = None
+    blocks = np.ones(n)
+    timings: dict = {}
+    for rows, res in parts:
+        radiance[rows] = res.radiance
+        cut[rows] = res.cut_size
+        rays[rows] = res.shadow_rays
+        err[rows] = res.error_bound
+        if res.indirect is not None:
+            if indirect is None:
+                indirect = np.zeros((n, 3))
+            indirect[rows] = res.indirect
+        b = res.timings.pop("block_size", None)
+        if b is not None:
+            blocks[rows] = b
+        for k, v in res.timings.items():
+            timings[k] = timings.get(k, 0) + v
+    timings["block_size"] = blocks
+    return CutResult(radiance, cut, rays, err, timings, indirect)
 
 
 def worker_command() -> list:

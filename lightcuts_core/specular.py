@@ -1,0 +1,319 @@
+"""Specular paths: camera rays continued through mirrors, glass and alpha,
+as a wavefront over every ray of a render at once.
+
+A camera ray that hits a surface (surface.evaluate_surface) splits its
+throughput beta, with the surface's coverage ``alpha``, into
+
+- a shading point of weight ``beta * alpha``: the diffuse and Phong lobes
+  that Lightcuts (or the exact reference) shades with the lights. The
+  weight is folded into the point's rho_d and rho_s (M is linear in them),
+  so every consumer shades a weighted point as it shades a camera hit;
+- the emission seen, ``beta * alpha * emission`` (both sides, as Cycles'
+  emission closure);
+- a mirror ray, ``beta * alpha * mirror``, along the reflection of the ray
+  about the shading normal (a delta lobe: no light shades it, so nothing is
+  counted twice);
+- a dielectric (Cycles' sharp Glass BSDF, Principled transmission):
+  ``beta * alpha * transmission`` of which the Fresnel reflectance
+  F = fresnel_dielectric(cos_i, eta) reflects and 1 - F refracts (Snell;
+  eta = ior entering through the front face, 1 / ior leaving; total
+  internal reflection reflects all of it);
+- a transparent ray, ``beta * (1 - alpha)``, straight on (alpha-cut cards,
+  the Transparent BSDF).
+
+The continued rays are traced together in the next round of the wavefront,
+and so on until no ray is left. Bounce limits as Cycles counts them
+(kernel/integrator/path_state.h): a mirror or dielectric reflection counts
+a glossy bounce, a refraction a transmission bounce, both count towards the
+total ``max_bounces``; a straight-through ray counts a transparent bounce.
+A ray whose bounce goes beyond a limit is still traced, but only gathers
+the emission and background it sees (Cycles' "terminate after transparent":
+a mirror under max_glossy_bounces = 0 still shows the lamps and the sky),
+and shades nothing more.
+
+Rays that miss see the world background (``Scene.world_color``); a camera
+ray's background seen through alpha-cut surfaces alone keeps the pixel
+transparent (the pixel's alpha is 1 minus the weight that escapes that way).
+Camera rays are clipped by the planes clip_start and clip_end along the
+camera's view axis, as Cycles' camera does (kernel/camera/camera.h: the ray
+starts at nearclip / z and ends at cliplength / z, z the direction's
+component along the view axis).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from .shading import ShadingPoints, luminance
+from .surface import SurfaceSample
+
+# Continued rays whose throughput luminance falls below this are dropped.
+MIN_THROUGHPUT = 1e-6
+
+
+@dataclasses.dataclass
+class PathLimits:
+    """Cycles' light-path bounce limits (Render Properties > Light Paths;
+    defaults as Cycles'). Diffuse bounces are the VPLs' business
+    (RenderSettings.indirect)."""
+
+    max_bounces: int = 12
+    glossy: int = 4
+    transmission: int = 12
+    transparent: int = 8
+
+    def validate(self) -> "PathLimits":
+        for name in ("max_bounces", "glossy", "transmission", "transparent"):
+            if int(getattr(self, name)) < 0:
+                raise ValueError(f"{name} bounces must be >= 0, got {getattr(self, name)}")
+        return self
+
+
+@dataclasses.dataclass
+class CameraPaths:
+    """What the camera rays of S samples found along their specular paths.
+
+    sample    (P,)   int64 sample index of each shading point (sorted).
+    primary   (P,)   bool: the point is its camera ray's first hit (the
+                     others are reached through mirrors, glass or alpha).
+    points    ShadingPoints (P,), their weights folded into rho_d and rho_s.
+    emission  (S,3)  float64 emitted radiance seen (weighted).
+    background (S,3) float64 world background seen (weighted).
+    alpha     (S,)   float64 pixel coverage of each sample.
+    rays      int    continuation rays traced (beyond the camera rays).
+    camera_hit (H,)  int64 the samples whose camera ray hit a surface,
+    camera_tri (H,)  the triangles hit, camera_points: their ShadingPoints
+                     (unweighted; the data passes, aovs.py).
+    """
+
+    sample: np.ndarray
+    primary: np.ndarray
+    points: ShadingPoints
+    emission: np.ndarray
+    background: np.ndarray
+    alpha: np.ndarray
+    rays: int = 0
+    camera_hit: np.ndarray | None = None
+    camera_tri: np.ndarray | None = None
+    camera_points: ShadingPoints | None = None
+
+
+def fresnel_dielectric(cos_i: np.ndarray, eta: np.ndarray) -> np.ndarray:
+    """Unpolarised Fresnel reflectance of a dielectric interface, Cycles'
+    fresnel_dielectric_cos (kernel/closure/bsdf_util.h): cos_i (R,) the
+    cosine of the incidence angle, eta (R,) = n_transmitted / n_incident.
+    1 at total internal reflection.
+
+        g = sqrt(eta^2 - 1 + c^2), A = (g - c) / (g + c),
+        B = (c (g + c) - 1) / (c (g - c) + 1), F = A^2 (1 + B^2) / 2
+    """
+    c = np.abs(cos_i).astype(np.float64)
+    g2 = eta.astype(np.float64) ** 2 - 1 + c * c
+    g = np.sqrt(np.maximum(g2, 0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a = (g - c) / (g + c)
+        b = (c * (g + c) - 1) / (c * (g - c) + 1)
+        f = 0.5 * a * a * (1 + b * b)
+    return np.where(g2 > 0, np.nan_to_num(f, nan=1.0), 1.0)
+
+
+def camera_clip(scene, origin: np.ndarray, direction: np.ndarray):
+    """Camera rays clipped as Cycles clips them: (origin moved to the near
+    plane (R,3) float32, tmax (R,) float32 beyond which hits are clipped).
+    Planes clip_start and clip_end along the view axis (-Z of the camera):
+    t_near = clip_start / z, t_far = (clip_end - clip_start) / z from there,
+    z = dot(direction, view axis)."""
+    m = np.asarray(scene.camera_to_world, np.float64)
+    axis = -m[:3, 2] / np.linalg.norm(m[:3, 2])
+    z = np.maximum(direction.astype(np.float64) @ axis, 1e-12)
+    origin = origin + direction * (scene.clip_start / z)[:, None].astype(np.float32)
+    tmax = ((scene.clip_end - scene.clip_start) / z).astype(np.float32)
+    return np.ascontiguousarray(origin, np.float32), tmax
+
+
+def _reflect(d, n):
+    """d (R,3) mirrored about unit n (R,3): d - 2 dot(d, n) n."""
+    return d - 2 * (d * n).sum(1, keepdims=True) * n
+
+
+def _scaled(points: ShadingPoints, weight: np.ndarray) -> ShadingPoints:
+    """points with rho_d and rho_s multiplied by weight (P,3)."""
+    w = weight.astype(np.float32)
+    return ShadingPoints(points.position, points.normal, points.geo_normal, points.wo,
+                         points.diffuse * w, points.specular * w, points.exponent)
+
+
+def _concat_points(parts: list) -> ShadingPoints:
+    names = ShadingPoints._ARRAYS
+    if not parts:
+        return ShadingPoints(*(np.zeros((0, 3) if n != "exponent" else (0,), np.float32) for n in names))
+    return ShadingPoints(*(np.concatenate([getattr(p, n) for p in parts]) for n in names))
+
+
+def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface_points,
+                       limits: PathLimits | None = None, offset: float = 0.0) -> CameraPaths:
+    """Trace S camera rays (origin, direction (S,3) float32, one per sample)
+    and their specular continuations as a wavefront (module docstring).
+    surface_points: render.surface_points (hits -> ShadingPoints and the
+    SurfaceSample). offset: distance continued rays start off the surface
+    (shadow.shadow_offset)."""
+    limits = (limits or PathLimits()).validate()
+    n_samples = origin.shape[0]
+    emission = np.zeros((n_samples, 3))
+    background = np.zeros((n_samples, 3))
+    escaped = np.zeros(n_samples)       # weight of camera rays leaving through alpha only
+    world = np.asarray(scene.world_color, np.float64)
+
+    # The wavefront: one row per ray in flight.
+    sample = np.arange(n_samples, dtype=np.int64)
+    beta = np.ones((n_samples, 3))
+    glossy = np.zeros(n_samples, np.int64)
+    transmission = np.zeros(n_samples, np.int64)
+    transparent = np.zeros(n_samples, np.int64)
+    bounces = np.zeros(n_samples, np.int64)
+    shade = np.ones(n_samples, bool)        # within the limits: shading points
+    straight = np.ones(n_samples, bool)     # camera ray or alpha continuations only
+    camera = True
+    first = (np.zeros(0, np.int64), np.zeros(0, np.int32), _concat_points([]))
+    org, tmax = camera_clip(scene, origin, direction)
+    dirn = np.ascontiguousarray(direction, np.float32)
+    point_parts, sample_parts, primary_parts = [], [], []
+    rays = 0
+
+    while sample.size:
+        hits = tracer.intersect(org, dirn)
+        if not camera:
+            rays += sample.size
+        if camera:
+            hits.t[hits.t > tmax] = np.inf
+        hits.tri[~np.isfinite(hits.t)] = -1
+        missed = hits.tri < 0
+        # Misses: the world background.
+        if missed.any():
+            m = np.flatnonzero(missed)
+            np.add.at(background, sample[m], beta[m] * world)
+            s = m[straight[m]]
+            np.add.at(escaped, sample[s], beta[s].mean(1))
+        hit, points, surf = surface_points(scene, tri_normal_geo, org, dirn, hits)
+        if camera:
+            first = (hit, hits.tri[hit], points)
+        if hit.size == 0:
+            break
+        hs, hb = sample[hit], beta[hit]
+        alpha = surf.alpha.astype(np.float64)
+        coverage = hb * alpha[:, None]
+        # Emission seen: beta alpha L_e.
+        lit = np.flatnonzero(surf.emission.max(1) > 0)
+        if lit.size:
+            np.add.at(emission, hs[lit], coverage[lit] * surf.emission[lit])
+        # Shading points: beta alpha (rho_d, rho_s).
+        sh = np.flatnonzero(shade[hit] & ((points.diffuse.max(1) > 0) | (points.specular.max(1) > 0))
+                            & (alpha > 0))
+        if sh.size:
+            point_parts.append(_scaled(points.take(sh), coverage[sh]))
+            sample_parts.append(hs[sh])
+            primary_parts.append(np.full(sh.size, camera))
+        # Continued rays.
+        entering = (tri_normal_geo[hits.tri[hit]] * dirn[hit]).sum(1) < 0
+        nxt = _continue(hit, entering, points, surf, coverage, hb, dirn, limits, offset,
+                        glossy, transmission, transparent, bounces, shade, straight)
+        if nxt is None:
+            break
+        rows, new_beta, new_org, new_dir, counters, new_shade, new_straight = nxt
+        keep = luminance(new_beta) > MIN_THROUGHPUT
+        sample = hs[rows][keep]
+        beta = new_beta[keep]
+        org = np.ascontiguousarray(new_org[keep], np.float32)
+        dirn = np.ascontiguousarray(new_dir[keep], np.float32)
+        glossy, transmission, transparent, bounces = (c[keep] for c in counters)
+        shade, straight = new_shade[keep], new_straight[keep]
+        camera = False
+
+    points = _concat_points(point_parts)
+    psample = np.concatenate(sample_parts) if sample_parts else np.zeros(0, np.int64)
+    primary = np.concatenate(primary_parts) if primary_parts else np.zeros(0, bool)
+    order = np.argsort(psample, kind="stable")    # (camera hits first within a sample)
+    return CameraPaths(sample=psample[order], primary=primary[order], points=points.take(order),
+                       emission=emission, background=background, alpha=np.clip(1.0 - escaped, 0.0, 1.0),
+                       rays=rays, camera_hit=first[0], camera_tri=first[1], camera_points=first[2])
+
+
+def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverage, beta, direction, limits,
+              offset, glossy, transmission, transparent, bounces, shade, straight):
+    """The rays that continue from the hits (rows index the hits): mirror
+    and dielectric reflections, refractions and straight-through rays.
+    entering (H,) bool: the ray hit the triangle's front face (its
+    geometric normal against the ray). Returns None when there are none."""
+    d = direction[hit].astype(np.float64)
+    n = points.normal.astype(np.float64)          # faced to the incoming side
+    ng = points.geo_normal.astype(np.float64)     # faced to the incoming side
+    x = points.position.astype(np.float64)
+    g, tr, tp, b = glossy[hit], transmission[hit], transparent[hit], bounces[hit]
+    alive = shade[hit]   # rays beyond a limit gather emission only (they stopped here)
+    out = []   # (rows, beta, origin, direction, (g, tr, tp, b), shade)
+
+    def add(rows, w, dd, counters, within, is_straight):
+        # The ray starts on its own line, just off the surface: at offset /
+        # |cos| along its direction (at least offset off the plane up to
+        # ~87 degrees from the normal), so its hits are those of the exact
+        # ray (an origin pushed along the normal would move them).
+        if rows.size:
+            cos = np.abs((dd * ng[rows]).sum(1))
+            o = x[rows] + dd * (offset / np.maximum(cos, 0.05))[:, None]
+            out.append((rows, w, o, dd, counters, within, is_straight))
+
+    # Mirror reflection.
+    mw = coverage * surf.mirror
+    rows = np.flatnonzero(alive & (mw.max(1) > 0))
+    if rows.size:
+        r = _reflect(d[rows], n[rows])
+        add(rows, mw[rows], r, (g[rows] + 1, tr[rows], tp[rows], b[rows] + 1),
+            (g[rows] + 1 <= limits.glossy) & (b[rows] + 1 <= limits.max_bounces), False)
+
+    # Dielectric: Fresnel reflection and refraction.
+    tw = coverage * surf.transmission
+    rows = np.flatnonzero(alive & (tw.max(1) > 0))
+    if rows.size:
+        dd, nn = d[rows], n[rows]
+        ior = surf.ior[rows].astype(np.float64)
+        eta = np.where(entering[rows], ior, 1.0 / ior)        # n_t / n_i
+        cos_i = np.clip(-(dd * nn).sum(1), 0.0, 1.0)
+        f = fresnel_dielectric(cos_i, eta)
+        # Reflection: F of the weight.
+        add(rows, tw[rows] * f[:, None], _reflect(dd, nn),
+            (g[rows] + 1, tr[rows], tp[rows], b[rows] + 1),
+            (g[rows] + 1 <= limits.glossy) & (b[rows] + 1 <= limits.max_bounces), False)
+        # Refraction (Snell): t = d / eta + (cos_i / eta - cos_t) n.
+        sin2_t = (1 - cos_i ** 2) / eta ** 2
+        ok = sin2_t < 1
+        if ok.any():
+            k = np.flatnonzero(ok)
+            cos_t = np.sqrt(1 - sin2_t[k])
+            t = dd[k] / eta[k, None] + (cos_i[k] / eta[k] - cos_t)[:, None] * nn[k]
+            t /= np.linalg.norm(t, axis=1, keepdims=True)
+            rk = rows[k]
+            add(rk, tw[rk] * (1 - f[k])[:, None], t,
+                (g[rk], tr[rk] + 1, tp[rk], b[rk] + 1),
+                (tr[rk] + 1 <= limits.transmission) & (b[rk] + 1 <= limits.max_bounces), False)
+
+    # Straight on through the uncovered part (1 - alpha).
+    pw = beta * (1.0 - surf.alpha.astype(np.float64))[:, None]
+    rows = np.flatnonzero((pw.max(1) > 0) & (tp < limits.transparent))
+    if rows.size:
+        add(rows, pw[rows], d[rows],
+            (g[rows], tr[rows], tp[rows] + 1, b[rows]), alive[rows], straight[hit][rows])
+
+    if not out:
+        return None
+    rows = np.concatenate([o[0] for o in out])
+    w = np.concatenate([o[1] for o in out])
+    org = np.concatenate([o[2] for o in out])
+    dirs = np.concatenate([o[3] for o in out])
+    counters = tuple(np.concatenate([o[4][k] for o in out]) for k in range(4))
+    within = np.concatenate([o[5] for o in out])
+    is_straight = np.concatenate([np.broadcast_to(o[6], o[0].shape) for o in out])
+    # A ray beyond its limits gathers emission and background only, and ends
+    # at its next surface (through transparent ones, up to their limit).
+    return rows, w, org, dirs, counters, within, is_straight

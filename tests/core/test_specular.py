@@ -1,0 +1,312 @@
+"""Specular paths (lightcuts_core/specular.py): mirrors, glass, alpha,
+emitters seen, transparent shadows; Lightcuts at error 0 against the exact
+reference, and the exact reference against closed forms."""
+
+import math
+
+import numpy as np
+import pytest
+
+from lightcuts_core.camera import look_at
+from lightcuts_core.render import RenderSettings, Renderer
+from lightcuts_core.scene import Scene, face_normals
+from lightcuts_core.specular import fresnel_dielectric
+from lightcuts_core.surface import MIRROR_EXPONENT
+
+W, H = 48, 36
+
+
+def quad(center, u, v):
+    """Two triangles of the parallelogram center +- u +- v (normal u x v)."""
+    c, u, v = (np.asarray(a, np.float64) for a in (center, u, v))
+    p = [c - u - v, c + u - v, c + u + v, c - u + v]
+    return np.array([[p[0], p[1], p[2]], [p[0], p[2], p[3]]], np.float32)
+
+
+def make_scene(quads, materials, camera, **lights):
+    """quads: list of (triangles (2,3,3), material index); materials: list of
+    dicts with diffuse, specular, exponent, alpha, emission, transmission, ior."""
+    tris = np.concatenate([q for q, _ in quads])
+    mat = np.concatenate([np.full(q.shape[0], m, np.int32) for q, m in quads])
+    fn = face_normals(tris)
+
+    def col(key, default, shape3=True):
+        return np.float32([np.broadcast_to(np.float32(m.get(key, default)), (3,) if shape3 else ())
+                           for m in materials])
+
+    base = dict(omni_position=np.zeros((0, 3), np.float32), omni_intensity=np.zeros((0, 3), np.float32),
+                omni_spot_axis=np.zeros((0, 3), np.float32), omni_spot_cos_half=np.zeros(0, np.float32),
+                omni_spot_blend=np.zeros(0, np.float32),
+                oriented_position=np.zeros((0, 3), np.float32), oriented_normal=np.zeros((0, 3), np.float32),
+                oriented_intensity=np.zeros((0, 3), np.float32),
+                directional_direction=np.zeros((0, 3), np.float32),
+                directional_irradiance=np.zeros((0, 3), np.float32))
+    base.update(lights)
+    return Scene(
+        tri_vertices=tris, tri_normals=np.repeat(fn[:, None, :], 3, axis=1), tri_material=mat,
+        mat_diffuse=col("diffuse", 0.0), mat_specular=col("specular", 0.0),
+        mat_exponent=col("exponent", 0.0, False), mat_alpha=col("alpha", 1.0, False),
+        mat_emission=col("emission", 0.0), mat_transmission=col("transmission", 0.0),
+        mat_ior=col("ior", 1.5, False), mat_names=tuple(f"m{i}" for i in range(len(materials))),
+        camera_to_world=camera, camera_type="PERSP", camera_fov=math.radians(50.0),
+        width=W, height=H, clip_start=0.01, clip_end=100.0, **base).validate()
+
+
+def render(scene, reference=True, **kw):
+    renderer = Renderer(scene, threads=1)
+    try:
+        return renderer.render(RenderSettings(reference=reference, processes=False, threads=1, **kw))
+    finally:
+        renderer.close()
+
+
+def omni(pos, power):
+    return dict(omni_position=np.float32([pos]), omni_intensity=np.float32([[power] * 3]),
+                omni_spot_axis=np.float32([[0, 0, -1]]), omni_spot_cos_half=np.float32([-2.0]),
+                omni_spot_blend=np.float32([0.0]))
+
+
+def sun(direction, irradiance):
+    d = np.asarray(direction, np.float64)
+    return dict(directional_direction=np.float32([d / np.linalg.norm(d)]),
+                directional_irradiance=np.float32([[irradiance] * 3]))
+
+
+# A room's content on the side x > 0: a floor, a back wall and a box-like
+# block, lit by two point lights and a sun.
+def _content():
+    return [
+        (quad((3, 0, 0), (3, 0, 0), (0, 3, 0)), 0),            # floor z = 0, x in [0, 6]
+        (quad((6, 0, 1.5), (0, 3, 0), (0, 0, 1.5)), 1),        # wall x = 6 (normal -x after facing)
+        (quad((3, 0.5, 0.8), (0.4, 0, 0), (0, 0, 0.8)), 2),    # a card y = 0.5
+    ]
+
+
+CONTENT_MATS = [dict(diffuse=0.6), dict(diffuse=(0.3, 0.5, 0.7), specular=0.3, exponent=40),
+                dict(diffuse=(0.7, 0.3, 0.2))]
+CONTENT_LIGHTS = dict(omni_position=np.float32([[2.0, -1.5, 2.5], [4.5, 2.0, 2.0]]),
+                      omni_intensity=np.float32([[3, 3, 3], [1, 2, 3]]),
+                      omni_spot_axis=np.float32([[0, 0, -1]] * 2), omni_spot_cos_half=np.float32([-2.0] * 2),
+                      omni_spot_blend=np.float32([0.0] * 2), **sun((0.3, -0.5, 1.0), 0.5))
+
+
+def test_mirror_shows_the_scene_as_a_reflected_camera_sees_it():
+    """A perfect mirror (mirror weight 0.8 from a Phong lobe sharp enough to
+    be one) at x = 0 seen from x > 0 shows 0.8 x what a camera mirrored to
+    x < 0 sees of the scene without the mirror."""
+    eye, target = np.array([1.0, 0.0, 1.5]), np.array([0.0, 0.3, 1.3])
+    mirror_mat = dict(specular=0.8, exponent=MIRROR_EXPONENT * 2)
+    big_mirror = (quad((0, 0, 1.5), (0, 6, 0), (0, 0, 3)), 3)
+    with_mirror = make_scene(_content() + [big_mirror], CONTENT_MATS + [mirror_mat], look_at(eye, target),
+                             **CONTENT_LIGHTS)
+    flip = np.diag([-1.0, 1, 1, 1])
+    mirrored_camera = flip @ look_at(eye, target)
+    without = make_scene(_content(), CONTENT_MATS, mirrored_camera, **CONTENT_LIGHTS)
+    a = render(with_mirror)
+    b = render(without)
+    assert a.stats["secondary_points"] > 0.6 * W * H
+    seen = (b.alpha > 0) & (a.alpha > 0)
+    assert seen.sum() > 0.6 * W * H
+    # (silhouette pixels may differ: the reflected ray starts off the mirror)
+    close = np.isclose(a.radiance[seen], 0.8 * b.radiance[seen], rtol=1e-3, atol=1e-6).all(-1)
+    assert close.mean() > 0.99, close.mean()
+    assert np.median(np.abs(a.radiance[seen] / np.maximum(0.8 * b.radiance[seen], 1e-9) - 1)) < 1e-4
+
+
+def test_fresnel_dielectric_closed_forms():
+    assert fresnel_dielectric(np.array([1.0]), np.array([1.5]))[0] == pytest.approx(0.04, rel=1e-9)
+    assert fresnel_dielectric(np.array([0.3]), np.array([1.0]))[0] == pytest.approx(0.0, abs=1e-12)
+    # total internal reflection leaving glass beyond the critical angle
+    assert fresnel_dielectric(np.array([0.2]), np.array([1 / 1.5]))[0] == 1.0
+    # symmetric: the same F entering at theta_i as leaving at theta_t
+    ci = np.cos(0.6)
+    ct = math.sqrt(1 - math.sin(0.6) ** 2 / 1.5 ** 2)
+    assert fresnel_dielectric(np.array([ci]), np.array([1.5]))[0] == pytest.approx(
+        fresnel_dielectric(np.array([ct]), np.array([1 / 1.5]))[0], rel=1e-9)
+
+
+def _pane_scene(ior, alpha=1.0, transmission=1.0, pane_diffuse=0.0):
+    """A closed glass slab 0.1 thick in front of a sunlit wall."""
+    wall = (quad((0, 4, 1), (3, 0, 0), (0, 0, 3)), 0)
+    faces = [
+        (quad((0, 1.0, 1), (1, 0, 0), (0, 0, 1)), 1), (quad((0, 1.1, 1), (0, 0, 1), (1, 0, 0)), 1),
+    ]
+    # the slab's four sides (normals outwards)
+    faces += [(quad((1, 1.05, 1), (0, 0, 1), (0, 0.05, 0)), 1), (quad((-1, 1.05, 1), (0, 0.05, 0), (0, 0, 1)), 1),
+              (quad((0, 1.05, 2), (1, 0, 0), (0, 0.05, 0)), 1), (quad((0, 1.05, 0), (0, 0.05, 0), (1, 0, 0)), 1)]
+    mats = [dict(diffuse=0.5), dict(diffuse=pane_diffuse, transmission=transmission, ior=ior, alpha=alpha)]
+    return make_scene([wall] + faces, mats, look_at((0.3, -2.0, 1.1), (0.0, 4.0, 1.0)),
+                      **sun((1.5, -1, 0), 2.0))   # (glass casts a shadow: off to the side)
+
+
+def test_glass_pane_transmits_one_minus_fresnel_twice():
+    """Through a parallel slab with no reflections (glossy bounces 0, a black
+    world), a uniformly lit wall is seen times (1 - F)^2, F at the angle of
+    each pixel's ray; the faces are oriented so the ray enters and leaves."""
+    scene = _pane_scene(1.5)
+    res = render(scene, glossy_bounces=0)
+    wall = render(_pane_scene(1.5, transmission=0.0, alpha=0.0), glossy_bounces=0)  # the pane removed
+    # every pixel sees the wall, lit evenly: L = 0.5 / pi * 2 cos
+    lw = 0.5 / math.pi * 2 / math.sqrt(1 + 1.5 ** 2)
+    lit = wall.radiance[..., 0] > 0
+    assert lit.mean() > 0.9
+    np.testing.assert_allclose(wall.radiance[lit], lw, rtol=1e-4)
+    from lightcuts_core.camera import generate_rays
+    ys, xs = np.divmod(np.arange(W * H), W)
+    _, d = generate_rays(scene, xs + 0.5, ys + 0.5)
+    cos_i = np.abs(d[:, 1]).astype(np.float64)   # the pane's normal is y
+    f = fresnel_dielectric(cos_i, np.full(cos_i.shape, 1.5)).reshape(H, W)
+    # pixels whose ray crosses the pane's front and back faces
+    t_front = (1.0 - (-2.0)) / d[:, 1]
+    hit = d * t_front[:, None] + np.array([0.3, -2.0, 1.1])
+    through = ((np.abs(hit[:, 0]) < 0.9) & (np.abs(hit[:, 2] - 1) < 0.9)).reshape(H, W) & lit
+    assert through.sum() > 200
+    np.testing.assert_allclose(res.radiance[through], (lw * (1 - f) ** 2)[through][:, None] * np.ones(3),
+                               rtol=1e-4)
+    # with reflections (and the internal bounces) light can only be added:
+    # the front face reflects 4%+ of the black world, inside reflections add
+    more = render(scene)
+    assert np.all(more.radiance[through] >= res.radiance[through] * (1 - 1e-5))
+    # ior 1 and clear: the glass is not there
+    clear = render(_pane_scene(1.0))
+    np.testing.assert_allclose(clear.radiance[through], lw, rtol=1e-4)
+
+
+def _card_scene(alpha, camera, **light):
+    wall = (quad((0, 3, 1), (3, 0, 0), (0, 0, 3)), 0)
+    card = (quad((0.5, 1.5, 1), (0.5, 0, 0), (0, 0, 0.5)), 1)
+    return make_scene([wall, card], [dict(diffuse=0.5), dict(diffuse=(0.8, 0.2, 0.1), alpha=alpha)],
+                      camera, **light)
+
+
+def test_alpha_card_lets_the_wall_through():
+    """A card of alpha 0.3 lit only from behind (its seen side is dark)
+    shows 0.7 of the wall behind it; alpha stays 1 (the wall covers)."""
+    cam = look_at((0.0, -3.0, 1.0), (0.0, 3.0, 1.0))
+    light = omni((0.5, 2.4, 1.0), 2.0)
+    half, solid, gone = (render(_card_scene(a, cam, **light)) for a in (0.3, 1.0, 0.0))
+    card = (solid.radiance.max(-1) < 1e-7) & (gone.radiance.max(-1) > 1e-4)
+    assert card.sum() > 50
+    np.testing.assert_allclose(half.radiance[card], 0.7 * gone.radiance[card], rtol=1e-4)
+    np.testing.assert_allclose(half.radiance[~card], gone.radiance[~card], rtol=1e-4, atol=1e-8)
+    assert np.all(half.alpha == 1)
+
+
+def test_alpha_card_casts_a_transparent_shadow():
+    """Under a sun the card's shadow on the wall lets 1 - alpha through (Cycles'
+    transparent shadows); seen from the side, past the card."""
+    cam = look_at((3.0, -3.0, 1.0), (0.0, 3.0, 1.0))
+    light = sun((0.0, -1.0, 0.0), 1.0)
+    half, solid, gone = (render(_card_scene(a, cam, **light)) for a in (0.3, 1.0, 0.0))
+    shadow = (solid.radiance.max(-1) < 1e-7) & (gone.radiance.max(-1) > 1e-4)
+    assert shadow.sum() > 20
+    np.testing.assert_allclose(half.radiance[shadow], 0.7 * gone.radiance[shadow], rtol=1e-4)
+    lc = render(_card_scene(0.3, cam, **light), reference=False, error=0.0, visibility_grid=False)
+    np.testing.assert_allclose(lc.radiance, half.radiance, rtol=2e-5, atol=1e-8)
+
+
+def test_emitter_seen_directly_and_in_a_mirror_and_the_emission_pass():
+    screen = (quad((0, 2, 1), (0.5, 0, 0), (0, 0, 0.4)), 0)
+    mirror = (quad((0, -0.5, 1), (2, 0, 0), (0, 0, 2)), 1)     # behind the camera's near plane side
+    cam = look_at((0.0, 0.0, 1.0), (0.0, 2.0, 1.0))
+    mats = [dict(emission=(2.0, 1.0, 0.5)), dict(specular=0.9, exponent=1e4)]
+    far = omni((0, 50, 50), 1e-9)   # (a scene needs a light)
+    res = render(make_scene([screen, mirror], mats, cam, **far))
+    seen = res.alpha > 0
+    assert seen.sum() > 20
+    np.testing.assert_allclose(res.radiance[seen], np.broadcast_to([2.0, 1.0, 0.5], (seen.sum(), 3)), rtol=1e-6)
+    np.testing.assert_allclose(res.emission, res.radiance, rtol=1e-6)
+    np.testing.assert_allclose(res.direct[seen], 0, atol=1e-6)
+    # turned round, the camera sees the screen in the mirror: 0.9 of it
+    back = look_at((0.0, 0.0, 1.0), (0.0, -2.0, 1.0))
+    res2 = render(make_scene([screen, mirror], mats, back, **far))
+    in_mirror = res2.radiance.max(-1) > 0
+    assert in_mirror.sum() > 20
+    np.testing.assert_allclose(res2.radiance[in_mirror],
+                               np.broadcast_to(0.9 * np.float32([2.0, 1.0, 0.5]), (in_mirror.sum(), 3)), rtol=1e-5)
+
+
+def test_glossy_bounce_limit_zero_still_shows_emitters_but_shades_nothing():
+    """Cycles' 'terminate after transparent': a ray beyond the glossy limit
+    gathers emission and background, not light at shading points."""
+    eye, target = np.array([1.0, 0.0, 1.5]), np.array([0.0, 0.3, 1.3])   # (the mirror fills the view)
+    big_mirror = (quad((0, 0, 1.5), (0, 6, 0), (0, 0, 3)), 3)
+    scene = make_scene(_content() + [big_mirror], CONTENT_MATS + [dict(specular=0.8, exponent=1e4)],
+                       look_at(eye, target), **CONTENT_LIGHTS)
+    scene.world_color = np.float32([0.1, 0.2, 0.3])
+    res = render(scene, glossy_bounces=0)
+    assert res.stats["secondary_points"] == 0
+    assert np.all(res.alpha == 1)
+    # every pixel shows either 0.8 of the world or unshaded (black) content
+    vals = res.radiance.reshape(-1, 3)
+    sky = np.isclose(vals, 0.8 * scene.world_color, rtol=1e-5).all(1)
+    black = np.abs(vals).max(1) < 1e-7
+    assert (sky | black).all() and sky.sum() > 50 and black.sum() > 50
+    assert render(scene, glossy_bounces=1).radiance.max() > 0.3   # (the content shaded)
+
+
+def _mixed_scene():
+    """Everything at once: content, a mirror, a glass slab, an alpha card, an
+    emitter, a world colour."""
+    mats = CONTENT_MATS + [dict(specular=0.8, exponent=1e4), dict(transmission=(0.9, 1.0, 0.9), ior=1.45),
+                           dict(diffuse=0.7, alpha=0.4), dict(emission=3.0, diffuse=0.2)]
+    quads = _content() + [
+        (quad((0, 0, 1.5), (0, 6, 0), (0, 0, 3)), 3),
+        (quad((2.0, -1.0, 1), (0.6, 0, 0), (0, 0, 0.6)), 4), (quad((2.0, -0.95, 1), (0, 0, 0.6), (0.6, 0, 0)), 4),
+        (quad((3.5, -1.5, 0.8), (0, 0.4, 0.0), (0, 0, 0.5)), 5),
+        (quad((1.0, 2.5, 1.8), (0.5, 0, 0), (0, 0, 0.3)), 6),
+    ]
+    lights = dict(CONTENT_LIGHTS)
+    lights.update(oriented_position=np.float32([[1.0, 2.45, 1.8], [2.0, 0.0, 2.9]]),
+                  oriented_normal=np.float32([[0, -1, 0], [0, 0, -1]]),
+                  oriented_intensity=np.float32([[0.5, 0.5, 0.5], [2, 2, 2]]))
+    scene = make_scene(quads, mats, look_at((5.0, -3.5, 1.6), (0.0, 0.5, 1.0)), **lights)
+    scene.world_color = np.float32([0.05, 0.08, 0.1])
+    return scene
+
+
+@pytest.mark.parametrize("block_cuts", [True, False])
+def test_lightcuts_at_error_zero_equals_the_reference_with_specular_paths(block_cuts):
+    scene = _mixed_scene()
+    ref = render(scene, reference=True)
+    lc = render(scene, reference=False, error=0.0, max_cut=10 ** 6, block_cuts=block_cuts,
+                visibility_grid=False)
+    assert ref.stats["secondary_points"] > 100
+    assert (ref.emission.max(-1) > 0).sum() > 10
+    np.testing.assert_allclose(lc.radiance, ref.radiance, rtol=2e-5, atol=1e-7)
+    np.testing.assert_allclose(lc.emission, ref.emission)
+    np.testing.assert_allclose(lc.alpha, ref.alpha)
+    np.testing.assert_allclose(lc.direct + lc.emission, lc.radiance, rtol=1e-5, atol=1e-7)
+
+
+def test_passes_sum_over_every_point_of_a_pixel():
+    """Cut Size and Shadow Rays of a pixel behind an alpha card add the card's
+    point and the wall's point; the visibility grid is off (with a warning)
+    in a scene with alpha."""
+    scene = _mixed_scene()
+    lc = render(scene, reference=False, error=0.02)
+    ref = render(scene, reference=True)
+    assert any("visibility grid" in w for w in lc.warnings)
+    # the exact reference's cut size is the number of lights per point
+    n_lights = scene.n_lights
+    counts = np.round(ref.cut_size / n_lights)
+    assert counts.max() >= 2
+    assert lc.cut_size[counts >= 2].mean() > lc.cut_size[counts == 1].mean()
+    # Lightcuts' error stays near its bound on the specular pixels too
+    y = lambda a: a @ np.float32([0.2126, 0.7152, 0.0722])  # noqa: E731
+    m = y(ref.radiance) > 1e-3
+    rel = np.abs(y(lc.radiance) - y(ref.radiance))[m] / y(ref.radiance)[m]
+    assert np.mean(rel) < 0.02
+
+
+def test_far_clipping_is_a_plane_as_in_cycles():
+    """A wall at distance 5 facing the camera, clip_end 5.2: Cycles clips at
+    the plane z = 5.2 along the view axis, so the whole wall stays (a sphere
+    of radius 5.2 would cut its corners off at the field of view's edges)."""
+    wall = (quad((0, 5, 0), (4, 0, 0), (0, 0, 4)), 0)
+    scene = make_scene([wall], [dict(diffuse=0.5)], look_at((0, 0, 0), (0, 1, 0)), **sun((0, -1, 0), 1.0))
+    scene.clip_end = 5.2
+    res = render(scene)
+    assert np.all(res.alpha == 1)
+    scene.clip_end = 4.9
+    assert np.all(render(scene).alpha == 0)
