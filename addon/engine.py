@@ -34,9 +34,18 @@ def core_render(scene, settings, progress=None, cancel=None, **kwargs):
 
 
 def make_settings(props):
-    """scene.lightcuts -> lightcuts_core.render.RenderSettings."""
+    """scene.lightcuts -> lightcuts_core.render.RenderSettings; the specular
+    paths' bounce limits from the scene's Light Paths settings
+    (scene.cycles, Cycles' defaults without it)."""
     from lightcuts_core.render import RenderSettings
-    return RenderSettings(
+    cycles = getattr(getattr(props, "id_data", None), "cycles", None)
+    limits = {}
+    for key, name in (("max_bounces", "max_bounces"), ("glossy_bounces", "glossy_bounces"),
+                      ("transmission_bounces", "transmission_bounces"),
+                      ("transparent_bounces", "transparent_max_bounces")):
+        if cycles is not None and hasattr(cycles, name):
+            limits[key] = max(int(getattr(cycles, name)), 0)
+    return RenderSettings(**limits,
         error=float(props.error), max_cut=int(props.max_cut), spp=int(props.spp),
         lens_samples=int(getattr(props, "lens_samples", 16)),
         error_floor=float(props.error_floor),

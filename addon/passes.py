@@ -31,14 +31,19 @@ class PassDef:
 
 EXTRA_PASSES = (
     PassDef("Cut Size", "use_pass_cut_size", 1, "X", 'VALUE', "cut_size",
-            "Number of light-tree nodes in each pixel's lightcut"),
+            "Light-tree nodes in the lightcuts of each pixel, summed over all its shading points "
+            "(the camera hit and the points seen through mirrors, glass and alpha)"),
     PassDef("Shadow Rays", "use_pass_shadow_rays", 1, "X", 'VALUE', "shadow_rays",
-            "Shadow rays traced for each pixel"),
+            "Shadow rays traced for each pixel, summed over all its shading points"),
     PassDef("Error Bound", "use_pass_error_bound", 1, "X", 'VALUE', "error_bound",
-            "Sum of the cut's error bounds relative to the pixel's estimate (capped at 1e6: "
-            "no bound, e.g. on an emitter's own surface)"),
+            "Sum of the cuts' error bounds over all shading points of the pixel, relative to the "
+            "pixel's estimate (capped at 1e6: no bound, e.g. on an emitter's own surface)"),
     PassDef("Direct", "use_pass_direct", 3, "RGB", 'COLOR', "direct",
-            "Direct light (radiance, RGB; the world background included)"),
+            "Direct light at every shading point of the pixel (radiance, RGB; the world background "
+            "included, emitters seen excluded: Combined = Direct + Indirect + Emission)"),
+    PassDef("Emission", "use_pass_emission", 3, "RGB", 'COLOR', "emission",
+            "Emissive surfaces and light shapes seen by camera rays and through mirrors, glass and "
+            "alpha (radiance, RGB)"),
     PassDef("Indirect", "use_pass_indirect", 3, "RGB", 'COLOR', "indirect",
             "Indirect light from the virtual point lights (radiance, RGB; black without "
             "Indirect Light)"),

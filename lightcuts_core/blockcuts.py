@@ -207,7 +207,7 @@ def _row_sum(a):
     return out
 
 
-def group_upper_bound_mg(kind, rows, bbox_min, bbox_max, node_cone=None, min_d2=None):
+def group_upper_bound_mg(kind, rows, bbox_min, bbox_max, node_cone=None, min_d2=None, widen=0.0):
     """Upper bound (R,3) of M*G over every light of a node and every point of
     a block, for R (block, node box) pairs: rows (R, _G_COLS) the blocks'
     rows of _Groups.table, node_cone (R,11) the nodes' rows of
@@ -240,7 +240,10 @@ def group_upper_bound_mg(kind, rows, bbox_min, bbox_max, node_cone=None, min_d2=
                                          gr[:, _G_MFRAME].reshape(-1, 3, 3), gr[:, _G_MCOS], gr[:, _G_MSIN])
         cos_lobe = np.minimum(cos_lobe * LOBE_INFLATE, 1)
         # (n+2)/(2pi) c^n <= (n_max+2)/(2pi) c^n_min for c <= 1, n in [n_min, n_max]
-        lobe = (gr[:, _G_NMAX] + 2) * INV_2PI * np.power(cos_lobe, gr[:, _G_NMIN])
+        n_min = gr[:, _G_NMIN]
+        if widen > 0:  # (directional lights' widened lobes: bounds._glossy_lobe)
+            n_min = n_min / (1 + n_min * np.float32(widen))
+        lobe = (gr[:, _G_NMAX] + 2) * INV_2PI * np.power(cos_lobe, n_min)
         mat[glossy] += gr[:, _G_SPECULAR] * lobe[:, None]
     mat *= cos_recv[:, None]
     if kind == "directional":
@@ -288,7 +291,8 @@ def _group_errors(forest: LightForest, groups: _Groups, g, nodes, timer, visibil
                 min_d2 = np.where(forest.group[nd] == 1, np.float32(forest.vpl_min_d2), np.float32(0))
             node_cone = np.take(node_table.cone, nd, axis=0) if kind == "oriented" else None
             ub = group_upper_bound_mg(kind, np.take(groups.table, g[sel], axis=0), forest.bbox_min[nd],
-                                      forest.bbox_max[nd], node_cone, min_d2)
+                                      forest.bbox_max[nd], node_cone, min_d2,
+                                      forest.directional_widen if kind == "directional" else 0.0)
             with np.errstate(invalid="ignore"):
                 e = luminance(ub * forest.intensity[nd])
             err[sel] = np.where(np.isnan(e), np.inf, e)

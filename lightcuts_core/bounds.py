@@ -246,10 +246,14 @@ def _pick(a, sel):
     return a[sel] if isinstance(sel, slice) else np.take(a, sel, axis=0)
 
 
-def _glossy_lobe(points, rows, gi, c2, s, m2):
+def _glossy_lobe(points, rows, gi, c2, s, m2, widen=0.0):
     """Phong lobe bound (n+2)/(2pi) cos_lobe_ub^n for the glossy pairs gi
     (their points ``rows``) -> (rg,) float32 (the specular albedo not
-    applied)."""
+    applied). widen > 0 (directional lights standing for up to a solid
+    angle Omega_max, widen = WIDEN_SAMPLES Omega_max / (2 pi),
+    shading.widened_exponent): every light's
+    exponent n' lies in [n / (1 + n widen), n], and for c <= 1
+    (n'+2)/(2pi) c^n' <= (n+2)/(2pi) c^(n / (1 + n widen))."""
     c2g = [np.take(v, gi) for v in c2]
     sg = [np.take(v, gi) for v in s]
     m2g = np.take(m2, gi)
@@ -257,7 +261,7 @@ def _glossy_lobe(points, rows, gi, c2, s, m2):
     cos_lobe *= LOBE_INFLATE
     np.minimum(cos_lobe, 1, out=cos_lobe)
     n = np.take(points.exponent, rows)
-    lobe = powf(cos_lobe, n)
+    lobe = powf(cos_lobe, n / (1 + n * np.float32(widen)) if widen > 0 else n)
     n = n + 2
     n *= INV_2PI
     lobe *= n
@@ -312,7 +316,7 @@ def emitter_cos_ub_framed(c, h, margin, frame, cos_b, sin_b):
     return _emitter_cos_cols(_frame_cols(frame), cos_b, sin_b, c2, s, m2)
 
 
-def _upper_bound_chunk(kind, points, sel, bbox_min, bbox_max, cone, any_glossy, min_d2=0.0):
+def _upper_bound_chunk(kind, points, sel, bbox_min, bbox_max, cone, any_glossy, min_d2=0.0, widen=0.0):
     x = None if kind == "directional" else _pick(points.position, sel)
     lo, nhi, c2, s, m2 = _box(bbox_min, bbox_max, x)
     # Material term (sec. 4.1): rho_d/pi + rho_s (n+2)/(2pi) cos_lobe_ub^n,
@@ -322,7 +326,7 @@ def _upper_bound_chunk(kind, points, sel, bbox_min, bbox_max, cone, any_glossy, 
     glossy = _glossy_rows(points, sel, any_glossy)
     if glossy is not None:
         gi, rows = glossy
-        lobe = _glossy_lobe(points, rows, gi, c2, s, m2)
+        lobe = _glossy_lobe(points, rows, gi, c2, s, m2, widen)
         mat[gi] += scale_rows(np.take(points.specular, rows, axis=0), lobe)
     scale_rows(mat, cos_recv)
     if kind == "directional":
@@ -344,7 +348,7 @@ def _upper_bound_chunk(kind, points, sel, bbox_min, bbox_max, cone, any_glossy, 
 
 
 def upper_bound_mg(kind: str, points: ShadingPoints, point_idx, bbox_min, bbox_max,
-                   cone_axis=None, cone_cos=None, min_d2: float = 0.0) -> np.ndarray:
+                   cone_axis=None, cone_cos=None, min_d2: float = 0.0, widen: float = 0.0) -> np.ndarray:
     """Upper bound of M*G over all lights of a node, for R pairs.
 
     kind: "omni", "oriented" or "directional".
@@ -381,7 +385,7 @@ def upper_bound_mg(kind: str, points: ShadingPoints, point_idx, bbox_min, bbox_m
         if kind == "oriented" and cone_axis is not None:
             cone = (_frame_cols(frame[a:b]), cos_b[a:b], sin_b[a:b])
         out[a:b] = _upper_bound_chunk(kind, points, sel, bbox_min[a:b], bbox_max[a:b], cone,
-                                      any_glossy, min_d2)
+                                      any_glossy, min_d2, widen)
     return out
 
 
@@ -412,7 +416,7 @@ class NodeTable:
             self.cone = cone
 
 
-def _error_chunk(kind, points, pt, table, nodes, any_glossy, out, min_d2=0.0):
+def _error_chunk(kind, points, pt, table, nodes, any_glossy, out, min_d2=0.0, widen=0.0):
     node = np.take(table.base, nodes, axis=0)
     x = None if kind == "directional" else np.take(points.position, pt, axis=0)
     lo, nhi, c2, s, m2 = _box(node[:, 0:3], node[:, 3:6], x)
@@ -430,7 +434,7 @@ def _error_chunk(kind, points, pt, table, nodes, any_glossy, out, min_d2=0.0):
     lobe = None
     if glossy is not None:
         gi, rows = glossy
-        lobe = _glossy_lobe(points, rows, gi, c2, s, m2)
+        lobe = _glossy_lobe(points, rows, gi, c2, s, m2, widen)
         sp = np.take(points.specular, rows, axis=0)
         ilg = np.take(node, gi, axis=0)
         sdot = sp[:, 0] * ilg[:, 6]
@@ -470,14 +474,15 @@ def _error_chunk(kind, points, pt, table, nodes, any_glossy, out, min_d2=0.0):
 
 
 def error_bound(kind: str, points: ShadingPoints, point_idx, table: NodeTable, node_idx,
-                min_d2: float = 0.0, diffuse_only: bool = False) -> np.ndarray:
+                min_d2: float = 0.0, diffuse_only: bool = False, widen: float = 0.0) -> np.ndarray:
     """Error bound (R,) float32 of R (point, node) pairs of one light kind:
     ``luminance(upper_bound_mg(...) * node_intensity)`` with the node arrays
     from ``table`` (NodeTable over the node space of node_idx), up to float32
     rounding; inf where upper_bound_mg is infinite (or nan) in a channel.
 
     point_idx, node_idx (R,) int. min_d2: as in upper_bound_mg (clamped VPLs).
-    diffuse_only: the lights light the diffuse lobe only (VPLs, eval_mg)."""
+    diffuse_only: the lights light the diffuse lobe only (VPLs, eval_mg).
+    widen: directional lights' widened lobes (_glossy_lobe; 0 = none)."""
     if kind not in LIGHT_KINDS:
         raise ValueError(f"error_bound: unknown light kind {kind!r}")
     point_idx = np.asarray(point_idx)
@@ -487,5 +492,5 @@ def error_bound(kind: str, points: ShadingPoints, point_idx, table: NodeTable, n
     any_glossy = bool(points.glossy.any()) and not diffuse_only
     for a in range(0, n_pairs, CHUNK):
         b = min(a + CHUNK, n_pairs)
-        _error_chunk(kind, points, point_idx[a:b], table, node_idx[a:b], any_glossy, out[a:b], min_d2)
+        _error_chunk(kind, points, point_idx[a:b], table, node_idx[a:b], any_glossy, out[a:b], min_d2, widen)
     return out

@@ -243,6 +243,22 @@ def sun_to_directional(direction, angle, irradiance_rgb, n_samples, seed=0):
     return _f32(d), _f32(np.broadcast_to(e / n, (n, 3)))
 
 
+def sun_sample_solid_angle(angle: float, n_samples: int) -> float:
+    """Solid angle (sr) each of sun_to_directional's n lights stands for:
+    the cap of half angle angle/2, 2 pi (1 - cos(angle/2)), shared by n
+    (0 for a sharp sun: one exact direction)."""
+    n = int(n_samples)
+    if float(angle) <= 0 or n <= 1:
+        return 0.0
+    return 2 * math.pi * (1 - math.cos(float(angle) / 2)) / n
+
+
+def sky_sample_solid_angle(n_samples: int, hemisphere: bool = False) -> float:
+    """Solid angle (sr) each of uniform_sky_to_directional's n lights stands
+    for: 4 pi / n (2 pi / n over the hemisphere)."""
+    return (2 * math.pi if hemisphere else 4 * math.pi) / max(int(n_samples), 1)
+
+
 def uniform_sky_to_directional(radiance_rgb, n_samples, seed=0, hemisphere=False):
     """A uniform sky of radiance L (W/(sr m^2)) as n directional lights.
 

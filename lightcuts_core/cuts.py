@@ -109,13 +109,14 @@ def error_bounds(forest, points, pt, nodes, timer):
         for k, kind, min_d2, diffuse in _bound_codes(forest):
             if counts[k] == 0:
                 continue
+            widen = forest.directional_widen if kind == "directional" else 0.0
             if counts[k] == nodes.size:
-                return _bounds.error_bound(kind, points, pt, table, nodes, min_d2, diffuse)
+                return _bounds.error_bound(kind, points, pt, table, nodes, min_d2, diffuse, widen)
             if err is None:
                 err = np.zeros(pt.size, np.float32)
             sel = np.flatnonzero(codes == k)
             err[sel] = _bounds.error_bound(kind, points, np.take(pt, sel), table, np.take(nodes, sel),
-                                           min_d2, diffuse)
+                                           min_d2, diffuse, widen)
         return err if err is not None else np.zeros(pt.size, np.float32)
 
 

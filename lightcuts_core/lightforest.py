@@ -59,6 +59,10 @@ class LightForest:
     group: np.ndarray | None = None
     # d_min^2 of the VPLs' clamped G (0: none): bounds the VPL nodes' G.
     vpl_min_d2: float = 0.0
+    # WIDEN_SAMPLES / (2 pi) x the largest solid angle of a directional
+    # light: the bounds of the lobes they widen (shading.widened_exponent,
+    # bounds._glossy_lobe: n' >= n / (1 + n directional_widen))
+    directional_widen: float = 0.0
     # Tables derived from the node arrays, each built on first use (the
     # arrays are never changed after build): see refine_tables,
     # bound_tables, intensity64.
@@ -115,9 +119,13 @@ class LightForest:
             cat[key] = cat[key].astype(np.int32)
         cat["parent_ratio"] = _parent_ratio(cat["intensity"], cat["shared"], cat["other"])
         vpl_min_d2 = float(scene.vpl_clamp) ** 2 if scene.n_vpl else 0.0
+        from .shading import WIDEN_SAMPLES
+        omega = getattr(scene, "directional_solid_angle", None)
+        widen = (float(omega.max()) * WIDEN_SAMPLES / (2 * np.pi)
+                 if omega is not None and omega.size else 0.0)
         return cls(roots=np.asarray(roots, np.int32), n_lights=scene.n_lights,
                    build_seconds=time.perf_counter() - t0, omni_tree=omni_tree,
-                   vpl_min_d2=vpl_min_d2, **cat)
+                   vpl_min_d2=vpl_min_d2, directional_widen=widen, **cat)
 
     @property
     def has_indirect(self) -> bool:

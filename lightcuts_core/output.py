@@ -181,6 +181,11 @@ def exr_planes(result) -> tuple[list, list]:
         for c, ch in enumerate("RGB"):
             planes.append(indirect[..., c])
             names.append(f"Indirect.{ch}")
+    emission = getattr(result, "emission", None)
+    if emission is not None and emission.any():  # emitters seen by camera and specular rays
+        for c, ch in enumerate("RGB"):
+            planes.append(emission[..., c])
+            names.append(f"Emission.{ch}")
     return names, planes
 
 
@@ -194,7 +199,8 @@ def cap_error_bound(plane: np.ndarray) -> np.ndarray:
 
 def write_exr(path: str | os.PathLike, result) -> None:
     """RGBA + CutSize, ShadowRays, ErrorBound (capped, ERROR_BOUND_CAP) (+
-    Indirect.RGB with indirect light) as float32 channels, and the image
+    Indirect.RGB with indirect light, + Emission.RGB when emitters are seen)
+    as float32 channels, and the image
     statistics as JSON in the 'lightcuts:stats' attribute. Atomic (see the
     module docstring); raises OutputError."""
     oiio = _oiio()

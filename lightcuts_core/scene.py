@@ -97,6 +97,28 @@ _OPTIONAL_CAMERA_MATRICES = ("camera_view_matrix", "camera_window_matrix")
 CORNER_PREFIX = "corner:"
 TEXTURE_PREFIX = "texture:"
 
+# Area lights' shapes as rays see them (specular.py: a light is no occluder,
+# a ray that crosses its front face gathers its radiance), added within
+# version 1; absent = none. Na rows: centre, half-axes u and v (world space,
+# the extent is centre + a u + b v with |a|, |b| <= 1, or a^2 + b^2 <= 1 for
+# a disk / ellipse), unit normal of the emitting side, radiance (W m^-2
+# sr^-1), disk (1) or rectangle (0), and the rays that see it as bits
+# AREA_CAMERA | AREA_GLOSSY | AREA_TRANSMISSION (Cycles' ray visibility).
+_OPTIONAL_AREA_ARRAYS = {
+    "area_center": (np.float32, ("Na", 3)),
+    "area_u": (np.float32, ("Na", 3)),
+    "area_v": (np.float32, ("Na", 3)),
+    "area_normal": (np.float32, ("Na", 3)),
+    "area_radiance": (np.float32, ("Na", 3)),
+    "area_disk": (np.int32, ("Na",)),
+    "area_visibility": (np.int32, ("Na",)),
+}
+AREA_CAMERA, AREA_GLOSSY, AREA_TRANSMISSION = 1, 2, 4
+# The solid angle (sr) each directional light stands for (a sky's or a wide
+# sun's sample; 0 = one exact direction), added within version 1: the Phong
+# lobes it lights are widened by it (shading.widened_exponent).
+_OPTIONAL_DIRECTIONAL = {"directional_solid_angle": 0.0}
+
 
 def _empty(*shape):
     return np.zeros(shape, np.float32)
@@ -175,6 +197,15 @@ class Scene:
     corner_attributes: dict = dataclasses.field(default_factory=dict)
     mat_program: tuple = ()
     textures: list = dataclasses.field(default_factory=list)
+    # Area lights' shapes seen by rays (see _OPTIONAL_AREA_ARRAYS); None = none.
+    area_center: np.ndarray | None = None       # (Na,3)
+    area_u: np.ndarray | None = None            # (Na,3) half-axis
+    area_v: np.ndarray | None = None            # (Na,3) half-axis
+    area_normal: np.ndarray | None = None       # (Na,3) unit, the emitting side
+    area_radiance: np.ndarray | None = None     # (Na,3)
+    area_disk: np.ndarray | None = None         # (Na,) 1 = disk / ellipse
+    area_visibility: np.ndarray | None = None   # (Na,) AREA_* bits
+    directional_solid_angle: np.ndarray | None = None  # (Nd,) sr; None = 0
 
     # -- convenience -------------------------------------------------------
     @property
@@ -257,6 +288,41 @@ class Scene:
             if not np.all(np.isfinite(arr)):
                 raise SceneError(f"{name}: non-finite value (NaN or inf)")
             setattr(self, name, arr)
+        n_area = None
+        for name, (dtype, pattern) in _OPTIONAL_AREA_ARRAYS.items():
+            value = getattr(self, name)
+            if value is None:
+                value = np.zeros((0,) + tuple(pattern[1:]), dtype)
+            try:
+                arr = np.ascontiguousarray(np.asarray(value), dtype=dtype)
+            except (TypeError, ValueError) as exc:
+                raise SceneError(f"{name}: cannot be read as {np.dtype(dtype).name}: {exc}") from None
+            if arr.ndim != len(pattern) or tuple(arr.shape[1:]) != tuple(pattern[1:]):
+                raise SceneError(f"{name}: expected shape {_fmt(pattern)}, got {arr.shape}")
+            if n_area is None:
+                n_area = arr.shape[0]
+            elif arr.shape[0] != n_area:
+                raise SceneError(f"{name}: has {arr.shape[0]} rows but area_center has {n_area}"
+                                 " (mismatched arrays)")
+            if arr.dtype.kind == "f" and not np.all(np.isfinite(arr)):
+                raise SceneError(f"{name}: non-finite value (NaN or inf)")
+            setattr(self, name, arr)
+        n_dir = self.directional_direction.shape[0]
+        for name, fill in _OPTIONAL_DIRECTIONAL.items():
+            value = getattr(self, name)
+            if value is None:
+                value = np.full(n_dir, fill, np.float32)
+            try:
+                arr = np.ascontiguousarray(np.asarray(value), dtype=np.float32)
+            except (TypeError, ValueError) as exc:
+                raise SceneError(f"{name}: cannot be read as float32: {exc}") from None
+            if arr.shape != (n_dir,):
+                raise SceneError(f"{name}: expected shape ({n_dir},) (one per directional light), got {arr.shape}")
+            if not np.all(np.isfinite(arr)) or np.any(arr < 0):
+                raise SceneError(f"{name}: must be finite and >= 0")
+            setattr(self, name, arr)
+        if np.any(self.area_radiance < 0):
+            raise SceneError("area_radiance: negative values are not allowed")
         if np.any((self.mat_alpha < 0) | (self.mat_alpha > 1)):
             raise SceneError("mat_alpha: must lie in [0, 1]")
         if np.any(self.mat_ior < 1):
@@ -497,7 +563,9 @@ def face_normals(tri_vertices: np.ndarray) -> np.ndarray:
 def save_scene(path: str | os.PathLike, scene: Scene) -> None:
     """Write a validated scene as a versioned, compressed .npz."""
     scene.validate()
-    data = {name: getattr(scene, name) for name in list(_ARRAY_FIELDS) + list(_OPTIONAL_MATERIAL_ARRAYS)}
+    data = {name: getattr(scene, name)
+            for name in list(_ARRAY_FIELDS) + list(_OPTIONAL_MATERIAL_ARRAYS) + list(_OPTIONAL_AREA_ARRAYS)
+            + list(_OPTIONAL_DIRECTIONAL)}
     for name in list(_SCALAR_FIELDS) + list(_OPTIONAL_SCALARS):
         data[name] = np.asarray(getattr(scene, name))
     for name in _OPTIONAL_CAMERA_MATRICES:
@@ -611,7 +679,8 @@ def _load_checked(path) -> Scene:
             kwargs[name] = npz[name]
         for name, default in _OPTIONAL_SCALARS.items():
             kwargs[name] = npz[name].item() if name in npz.files else default
-        for name in list(_OPTIONAL_MATERIAL_ARRAYS) + list(_OPTIONAL_CAMERA_MATRICES):
+        for name in list(_OPTIONAL_MATERIAL_ARRAYS) + list(_OPTIONAL_CAMERA_MATRICES) + list(_OPTIONAL_AREA_ARRAYS) \
+                + list(_OPTIONAL_DIRECTIONAL):
             if name in npz.files:
                 kwargs[name] = npz[name]
         kwargs["mat_names"] = tuple(str(s) for s in npz["mat_names"]) if "mat_names" in npz.files else ()

@@ -281,12 +281,39 @@ def vpl_clamp(lights):
     return start, np.float32(1.0 / (d_min * d_min))
 
 
-def material_term(points: ShadingPoints, point_idx, wi: np.ndarray, diffuse_only: bool = False) -> np.ndarray:
+# A directional light standing for a solid angle Omega widens the lobe so
+# that it spans about WIDEN_SAMPLES such lights (measured, a glossy plane
+# under a sky of 4,096 lights against one of 65,536: roughness 0.3's largest
+# 4x4-block error 8.4% unwidened, 6.0 / 4.7 / 3.3% at 4 / 8 / 16; 0.2's
+# 25.8% -> 12.3 / 8.0 / 5.0%).
+WIDEN_SAMPLES = 8.0
+
+
+def widened_exponent(n: np.ndarray, solid_angle: np.ndarray) -> np.ndarray:
+    """Phong exponent of a lobe lit by a directional light that stands for
+    a cone of directions of solid angle Omega (a sample of a sky or a wide
+    sun). cos^n ~ exp(-n theta^2 / 2) spans a solid angle of about
+    2 pi / n; point-sampled lights show as blotches in it unless it spans
+    several of them (Cycles shows a smooth highlight), so it is widened to
+    span WIDEN_SAMPLES more (normalised: its albedo is kept):
+
+        2 pi / n' = 2 pi / n + WIDEN_SAMPLES Omega,
+        n' = n / (1 + n WIDEN_SAMPLES Omega / (2 pi))
+
+    (R,) float32; Omega = 0 keeps n."""
+    n = np.asarray(n, np.float32)
+    k = np.float32(WIDEN_SAMPLES / (2 * np.pi))
+    return (n / (1 + n * (np.asarray(solid_angle, np.float32) * k))).astype(np.float32)
+
+
+def material_term(points: ShadingPoints, point_idx, wi: np.ndarray, diffuse_only: bool = False,
+                  exponent: np.ndarray | None = None) -> np.ndarray:
     """M = f(wi, wo) * max(0, dot(n, wi)) for R pairs -> (R,3) float32.
 
     point_idx (R,) int index into points (None: the R points themselves);
     wi (R,3) unit direction towards the light. diffuse_only: f = rho_d / pi
-    (how VPLs light a surface, eval_mg).
+    (how VPLs light a surface, eval_mg). exponent (R,): the pairs' Phong
+    exponents instead of the points' (widened lobes, eval_mg).
     """
     # receiver cosine max(0, dot(n_s, wi))
     cos_i = _dot(take(points.normal, point_idx), wi)
@@ -310,7 +337,10 @@ def material_term(points: ShadingPoints, point_idx, wi: np.ndarray, diffuse_only
             wig = np.take(wi, g, axis=0)
         cos_r = _dot(take(points.mirror, rows), wig)
         np.clip(cos_r, 0, 1, out=cos_r)
-        n = take(points.exponent, rows)
+        if exponent is None:
+            n = take(points.exponent, rows)
+        else:
+            n = exponent if isinstance(g, slice) else np.take(exponent, g)
         lobe = powf(cos_r, n)
         lobe *= (n + 2) * INV_2PI
         spec = points.specular.copy() if rows is None else np.take(points.specular, rows, axis=0)
@@ -691,7 +721,13 @@ def eval_mg(kind: str, points: ShadingPoints, point_idx, lights, light_idx):
         # G = 1, wi = the light's direction (docs/ARCHITECTURE.md)
         wi = take(_light_array(lights, "directional_direction"), light_idx)
         dist = np.full(wi.shape[0], np.inf, np.float32)
-        mg = material_term(points, point_idx, wi)
+        omega = (lights.get("directional_solid_angle") if isinstance(lights, dict)
+                 else getattr(lights, "directional_solid_angle", None))
+        exponent = None
+        if omega is not None and points.glossy.any() and np.any(omega > 0):
+            # lights standing for a cone of directions widen the lobe they light
+            exponent = widened_exponent(take(points.exponent, point_idx), take(omega, light_idx))
+        mg = material_term(points, point_idx, wi, exponent=exponent)
         return mg, wi, dist
     if kind not in ("omni", "oriented"):
         raise ValueError(f"eval_mg: unknown light kind {kind!r}")

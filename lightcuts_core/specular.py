@@ -14,10 +14,11 @@ throughput beta, with the surface's coverage ``alpha``, into
   about the shading normal (a delta lobe: no light shades it, so nothing is
   counted twice);
 - a dielectric (Cycles' sharp Glass BSDF, Principled transmission):
-  ``beta * alpha * transmission`` of which the Fresnel reflectance
-  F = fresnel_dielectric(cos_i, eta) reflects and 1 - F refracts (Snell;
-  eta = ior entering through the front face, 1 / ior leaving; total
-  internal reflection reflects all of it);
+  with the Fresnel reflectance F = fresnel_dielectric(cos_i, eta),
+  ``beta * alpha * transmission_reflection * F`` reflects and
+  ``beta * alpha * transmission * (1 - F)`` refracts (Snell; eta = ior
+  entering through the front face, 1 / ior leaving; total internal
+  reflection refracts nothing);
 - a transparent ray, ``beta * (1 - alpha)``, straight on (alpha-cut cards,
   the Transparent BSDF).
 
@@ -30,6 +31,12 @@ A ray whose bounce goes beyond a limit is still traced, but only gathers
 the emission and background it sees (Cycles' "terminate after transparent":
 a mirror under max_glossy_bounces = 0 still shows the lamps and the sky),
 and shades nothing more.
+
+Area lights' shapes (Scene.area_*) are seen by the rays their visibility
+bits name (Cycles 5.0.1's defaults, measured: not by camera rays, by glossy
+and transmission rays): a ray crossing a light's front face before its
+surface gathers beta x the light's radiance and goes on (lights are no
+occluders, as Cycles' shade_light advances the ray beyond them).
 
 Rays that miss see the world background (``Scene.world_color``); a camera
 ray's background seen through alpha-cut surfaces alone keeps the pixel
@@ -46,8 +53,12 @@ import dataclasses
 
 import numpy as np
 
+from .scene import AREA_CAMERA, AREA_GLOSSY, AREA_TRANSMISSION
 from .shading import ShadingPoints, luminance
 from .surface import SurfaceSample
+
+# (ray, area light) pairs tested per step
+AREA_PAIRS_PER_STEP = 1 << 20
 
 # Continued rays whose throughput luminance falls below this are dropped.
 MIN_THROUGHPUT = 1e-6
@@ -133,6 +144,50 @@ def camera_clip(scene, origin: np.ndarray, direction: np.ndarray):
     return np.ascontiguousarray(origin, np.float32), tmax
 
 
+def area_radiance(scene, origin, direction, tmax, ray_kind) -> np.ndarray:
+    """(R,3) float64 radiance of the area lights' shapes that R rays cross
+    before tmax (R,) through their front faces; ray_kind (R,) int AREA_*
+    bit of each ray (the lights' visibility must include it).
+
+        t = dot(c - o, n) / dot(d, n) (dot(d, n) < 0: the front face),
+        q = o + t d, a = dot(q - c, u) / |u|^2, b = dot(q - c, v) / |v|^2,
+        inside: max(|a|, |b|) <= 1 (rectangle), a^2 + b^2 <= 1 (disk)."""
+    n_rays = origin.shape[0]
+    out = np.zeros((n_rays, 3))
+    n_area = 0 if getattr(scene, "area_center", None) is None else scene.area_center.shape[0]
+    if n_area == 0 or n_rays == 0:
+        return out
+    c = scene.area_center.astype(np.float64)
+    u = scene.area_u.astype(np.float64)
+    v = scene.area_v.astype(np.float64)
+    nrm = scene.area_normal.astype(np.float64)
+    uu = (u * u).sum(1)
+    vv = (v * v).sum(1)
+    disk = scene.area_disk.astype(bool)
+    step = max(1, AREA_PAIRS_PER_STEP // n_area)
+    for a0 in range(0, n_rays, step):
+        a1 = min(n_rays, a0 + step)
+        o = origin[a0:a1].astype(np.float64)
+        d = direction[a0:a1].astype(np.float64)
+        dn = d @ nrm.T                                      # (r, A)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = ((c * nrm).sum(1)[None, :] - o @ nrm.T) / dn
+        ok = (dn < 0) & (t > 0) & (t < tmax[a0:a1, None])
+        ok &= (scene.area_visibility[None, :] & ray_kind[a0:a1, None]) != 0
+        if not ok.any():
+            continue
+        r, k = np.nonzero(ok)
+        q = o[r] + d[r] * t[r, k][:, None] - c[k]
+        a = (q * u[k]).sum(1) / uu[k]
+        b = (q * v[k]).sum(1) / vv[k]
+        inside = np.where(disk[k], a * a + b * b <= 1, np.maximum(np.abs(a), np.abs(b)) <= 1)
+        r, k = r[inside], k[inside]
+        for ch in range(3):
+            out[a0:a1, ch] += np.bincount(r, weights=scene.area_radiance[k, ch].astype(np.float64),
+                                          minlength=a1 - a0)
+    return out
+
+
 def _reflect(d, n):
     """d (R,3) mirrored about unit n (R,3): d - 2 dot(d, n) n."""
     return d - 2 * (d * n).sum(1, keepdims=True) * n
@@ -175,6 +230,7 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
     bounces = np.zeros(n_samples, np.int64)
     shade = np.ones(n_samples, bool)        # within the limits: shading points
     straight = np.ones(n_samples, bool)     # camera ray or alpha continuations only
+    kind = np.full(n_samples, AREA_CAMERA, np.int32)   # which rays see which area lights
     camera = True
     first = (np.zeros(0, np.int64), np.zeros(0, np.int32), _concat_points([]))
     org, tmax = camera_clip(scene, origin, direction)
@@ -189,6 +245,11 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
         if camera:
             hits.t[hits.t > tmax] = np.inf
         hits.tri[~np.isfinite(hits.t)] = -1
+        # Area lights crossed before the surface (or the clip plane).
+        seen = area_radiance(scene, org, dirn, np.minimum(hits.t, tmax) if camera else hits.t, kind)
+        lit_rays = np.flatnonzero(seen.max(1) > 0)
+        if lit_rays.size:
+            np.add.at(emission, sample[lit_rays], beta[lit_rays] * seen[lit_rays])
         missed = hits.tri < 0
         # Misses: the world background.
         if missed.any():
@@ -221,7 +282,7 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
                         glossy, transmission, transparent, bounces, shade, straight)
         if nxt is None:
             break
-        rows, new_beta, new_org, new_dir, counters, new_shade, new_straight = nxt
+        rows, new_beta, new_org, new_dir, counters, new_shade, new_straight, new_kind = nxt
         keep = luminance(new_beta) > MIN_THROUGHPUT
         sample = hs[rows][keep]
         beta = new_beta[keep]
@@ -229,6 +290,7 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
         dirn = np.ascontiguousarray(new_dir[keep], np.float32)
         glossy, transmission, transparent, bounces = (c[keep] for c in counters)
         shade, straight = new_shade[keep], new_straight[keep]
+        kind = np.where(new_kind[keep] == 0, kind[hit][rows][keep], new_kind[keep]).astype(np.int32)
         camera = False
 
     points = _concat_points(point_parts)
@@ -254,7 +316,7 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
     alive = shade[hit]   # rays beyond a limit gather emission only (they stopped here)
     out = []   # (rows, beta, origin, direction, (g, tr, tp, b), shade)
 
-    def add(rows, w, dd, counters, within, is_straight):
+    def add(rows, w, dd, counters, within, is_straight, ray_kind):
         # The ray starts on its own line, just off the surface: at offset /
         # |cos| along its direction (at least offset off the plane up to
         # ~87 degrees from the normal), so its hits are those of the exact
@@ -262,7 +324,7 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
         if rows.size:
             cos = np.abs((dd * ng[rows]).sum(1))
             o = x[rows] + dd * (offset / np.maximum(cos, 0.05))[:, None]
-            out.append((rows, w, o, dd, counters, within, is_straight))
+            out.append((rows, w, o, dd, counters, within, is_straight, ray_kind))
 
     # Mirror reflection.
     mw = coverage * surf.mirror
@@ -270,21 +332,24 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
     if rows.size:
         r = _reflect(d[rows], n[rows])
         add(rows, mw[rows], r, (g[rows] + 1, tr[rows], tp[rows], b[rows] + 1),
-            (g[rows] + 1 <= limits.glossy) & (b[rows] + 1 <= limits.max_bounces), False)
+            (g[rows] + 1 <= limits.glossy) & (b[rows] + 1 <= limits.max_bounces), False, AREA_GLOSSY)
 
     # Dielectric: Fresnel reflection and refraction.
     tw = coverage * surf.transmission
-    rows = np.flatnonzero(alive & (tw.max(1) > 0))
+    rows = np.flatnonzero(alive & ((tw.max(1) > 0)
+                                   | (getattr(surf, "transmission_reflection", surf.transmission).max(1) > 0)))
     if rows.size:
         dd, nn = d[rows], n[rows]
         ior = surf.ior[rows].astype(np.float64)
         eta = np.where(entering[rows], ior, 1.0 / ior)        # n_t / n_i
         cos_i = np.clip(-(dd * nn).sum(1), 0.0, 1.0)
         f = fresnel_dielectric(cos_i, eta)
-        # Reflection: F of the weight.
-        add(rows, tw[rows] * f[:, None], _reflect(dd, nn),
+        # Reflection: F of the interface's reflection weight (Glass BSDF:
+        # its colour, as the refraction's; Principled: untinted).
+        rw = coverage * getattr(surf, "transmission_reflection", surf.transmission)
+        add(rows, rw[rows] * f[:, None], _reflect(dd, nn),
             (g[rows] + 1, tr[rows], tp[rows], b[rows] + 1),
-            (g[rows] + 1 <= limits.glossy) & (b[rows] + 1 <= limits.max_bounces), False)
+            (g[rows] + 1 <= limits.glossy) & (b[rows] + 1 <= limits.max_bounces), False, AREA_GLOSSY)
         # Refraction (Snell): t = d / eta + (cos_i / eta - cos_t) n.
         sin2_t = (1 - cos_i ** 2) / eta ** 2
         ok = sin2_t < 1
@@ -296,14 +361,15 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
             rk = rows[k]
             add(rk, tw[rk] * (1 - f[k])[:, None], t,
                 (g[rk], tr[rk] + 1, tp[rk], b[rk] + 1),
-                (tr[rk] + 1 <= limits.transmission) & (b[rk] + 1 <= limits.max_bounces), False)
+                (tr[rk] + 1 <= limits.transmission) & (b[rk] + 1 <= limits.max_bounces), False,
+                AREA_TRANSMISSION)
 
     # Straight on through the uncovered part (1 - alpha).
     pw = beta * (1.0 - surf.alpha.astype(np.float64))[:, None]
     rows = np.flatnonzero((pw.max(1) > 0) & (tp < limits.transparent))
     if rows.size:
         add(rows, pw[rows], d[rows],
-            (g[rows], tr[rows], tp[rows] + 1, b[rows]), alive[rows], straight[hit][rows])
+            (g[rows], tr[rows], tp[rows] + 1, b[rows]), alive[rows], straight[hit][rows], 0)
 
     if not out:
         return None
@@ -314,6 +380,7 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
     counters = tuple(np.concatenate([o[4][k] for o in out]) for k in range(4))
     within = np.concatenate([o[5] for o in out])
     is_straight = np.concatenate([np.broadcast_to(o[6], o[0].shape) for o in out])
+    ray_kind = np.concatenate([np.full(o[0].shape, o[7], np.int32) for o in out])   # 0: the parent's
     # A ray beyond its limits gathers emission and background only, and ends
     # at its next surface (through transparent ones, up to their limit).
-    return rows, w, org, dirs, counters, within, is_straight
+    return rows, w, org, dirs, counters, within, is_straight, ray_kind

@@ -88,7 +88,7 @@ import numpy as np
 
 from lightcuts_core import conversions
 from lightcuts_core.shading import LUMINANCE64
-from lightcuts_core.scene import MAX_COORDINATE
+from lightcuts_core.scene import AREA_CAMERA, AREA_GLOSSY, AREA_TRANSMISSION, MAX_COORDINATE
 
 
 # fewest samples an area light or a soft sun gets
@@ -284,7 +284,13 @@ def export_lights(depsgraph, light_budget: int, seed: int):
             if spread < math.pi - 1e-4:
                 warnings.append(f"Light {name}: spread {math.degrees(spread):.1f} deg is not supported, "
                                 "rendered with the full 180 deg cosine lobe")
-            areas.append(dict(name=name, center=position, normal=normal, u_axis=u_axis,
+            # Seen by the rays Cycles' ray visibility names (5.0.1 defaults,
+            # measured: camera off, glossy and transmission on).
+            seen_by = ((AREA_CAMERA if getattr(ob, "visible_camera", False) else 0)
+                       | (AREA_GLOSSY if getattr(ob, "visible_glossy", True) else 0)
+                       | (AREA_TRANSMISSION if getattr(ob, "visible_transmission", True) else 0))
+            areas.append(dict(name=name, center=position, normal=normal, u_axis=u_axis, v_axis=v_axis,
+                              seen_by=seen_by,
                               size_u=size_u, size_v=size_v, shape=shape, radiance=radiance,
                               weight=float(LUMINANCE64 @ radiance) * math.pi * area))
         elif kind == "SUN":
@@ -336,12 +342,26 @@ def export_lights(depsgraph, light_budget: int, seed: int):
             a["radiance"], int(n), _seed_for(seed, i)) for i, (a, n) in enumerate(zip(areas, counts_area))]
         for key, k in (("oriented_position", 0), ("oriented_normal", 1), ("oriented_intensity", 2)):
             arrays[key] = np.ascontiguousarray(np.concatenate([p[k] for p in parts]), np.float32)
+        # the lights' shapes, seen by specular rays (Scene.area_*)
+        arrays["area_center"] = np.float32([a["center"] for a in areas])
+        arrays["area_u"] = np.float32([a["u_axis"] * 0.5 * a["size_u"] for a in areas])
+        arrays["area_v"] = np.float32([a["v_axis"] * 0.5 * a["size_v"] for a in areas])
+        arrays["area_normal"] = np.float32([a["normal"] for a in areas])
+        arrays["area_radiance"] = np.float32([a["radiance"] for a in areas])
+        arrays["area_disk"] = np.int32([a["shape"] in ("DISK", "ELLIPSE") for a in areas])
+        arrays["area_visibility"] = np.int32([a["seen_by"] for a in areas])
     if suns:
         parts = []
+        solid_angles = []
         for i, s in enumerate(suns):
             n = count_sun if s["angle"] > 0 else 1
             parts.append(conversions.sun_to_directional(s["direction"], s["angle"], s["irradiance"],
                                                         n, _seed_for(seed, 1_000_000 + i)))
+            # each sample stands for its share of the sun's disk (the lobes
+            # it lights are widened by it: lightcuts_core.shading.widened_exponent)
+            solid_angles.append(np.full(parts[-1][0].shape[0],
+                                        conversions.sun_sample_solid_angle(s["angle"], n), np.float32))
+        arrays["directional_solid_angle"] = np.concatenate(solid_angles).astype(np.float32)
         arrays["directional_direction"] = np.ascontiguousarray(np.concatenate([p[0] for p in parts]), np.float32)
         arrays["directional_irradiance"] = np.ascontiguousarray(np.concatenate([p[1] for p in parts]), np.float32)
     return arrays, warnings

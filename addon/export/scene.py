@@ -130,10 +130,16 @@ def _export_scene(depsgraph, settings, width, height, warnings, camera_object=No
     lights_or = _light_arrays(light_arrays, LIGHT_GROUPS["oriented"])
     for name in LIGHT_GROUPS["oriented"]:
         fields[name] = np.concatenate([lights_or[name], emitters[name]]).astype(np.float32)
+    # area lights' shapes, seen by specular rays (lightcuts_core.specular)
+    fields.update({k: v for k, v in light_arrays.items() if k.startswith("area_")})
     lights_dir = _light_arrays(light_arrays, LIGHT_GROUPS["directional"])
     world_dir = _light_arrays(world_arrays, LIGHT_GROUPS["directional"])
     for name in LIGHT_GROUPS["directional"]:
         fields[name] = np.concatenate([lights_dir[name], world_dir[name]]).astype(np.float32)
+    # the solid angle each directional light stands for (0 where not given)
+    fields["directional_solid_angle"] = np.concatenate([
+        np.asarray((arr or {}).get("directional_solid_angle", np.zeros(part["directional_direction"].shape[0])),
+                   np.float32) for arr, part in ((light_arrays, lights_dir), (world_arrays, world_dir))])
 
     lc_scene = Scene(
         tri_vertices=meshes.tri_vertices,

@@ -171,10 +171,12 @@ def _object_settings(ob, indirect: bool, warnings):
         warnings.append(f"{what} '{name}': light group '{group}' is not supported (no light group pass)")
     if is_light:
         light = ob.data
-        seen = light.type == 'AREA' or (light.type in ('POINT', 'SPOT') and light.shadow_soft_size > 0)
+        # (area lights' shapes are drawn for the rays their Ray Visibility
+        # names: lightcuts_core.specular; round lights' spheres are not)
+        seen = light.type in ('POINT', 'SPOT') and light.shadow_soft_size > 0
         if seen and getattr(ob, "visible_camera", False):
             warnings.append(f"Light '{name}': Ray Visibility > Camera is on, but Lightcuts does not draw "
-                            "lights seen by the camera")
+                            "point and spot lights' spheres")
         flags = _LIGHT_VISIBILITY
     else:
         flags = _GEOMETRY_VISIBILITY

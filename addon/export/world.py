@@ -324,7 +324,12 @@ def export_world(depsgraph, budget: int, seed: int):
             strength = float(scale[0])
         direction, irradiance = envmap.envmap_to_directional(image, n, seed, rotation=env["rotation"],
                                                              strength=strength)
+        solid_angle = np.zeros(direction.shape[0], np.float32)   # (importance-sampled: not widened)
     else:
         direction, irradiance = conversions.uniform_sky_to_directional(radiance, n, seed)
+        # each light stands for 4 pi / n: the lobes it lights are widened
+        # by it (lightcuts_core.shading.widened_exponent)
+        solid_angle = np.full(direction.shape[0], conversions.sky_sample_solid_angle(n), np.float32)
     return world_color, {"directional_direction": np.ascontiguousarray(direction, np.float32),
-                         "directional_irradiance": np.ascontiguousarray(irradiance, np.float32)}, warnings
+                         "directional_irradiance": np.ascontiguousarray(irradiance, np.float32),
+                         "directional_solid_angle": solid_angle}, warnings

@@ -310,3 +310,86 @@ def test_far_clipping_is_a_plane_as_in_cycles():
     assert np.all(res.alpha == 1)
     scene.clip_end = 4.9
     assert np.all(render(scene).alpha == 0)
+
+
+def test_area_light_shape_seen_in_a_mirror_not_by_the_camera():
+    """Cycles 5.0.1 (measured): an area light is invisible to camera rays by
+    default and shows its radiance in a mirror; lights are no occluders.
+    A disk light facing the camera, a mirror behind the camera."""
+    from lightcuts_core.scene import AREA_CAMERA, AREA_GLOSSY
+    floor = (quad((0, 0, -1), (5, 0, 0), (0, 5, 0)), 0)
+    mirror = (quad((0, -1.0, 0), (3, 0, 0), (0, 0, 3)), 1)     # y = -1, facing +y after flipping
+    mats = [dict(diffuse=0.5), dict(specular=0.9, exponent=1e4)]
+    disk = dict(area_center=np.float32([[0, 2, 0]]), area_u=np.float32([[0.4, 0, 0]]),
+                area_v=np.float32([[0, 0, 0.4]]), area_normal=np.float32([[0, -1, 0]]),
+                area_radiance=np.float32([[5, 4, 3]]), area_disk=np.int32([1]),
+                area_visibility=np.int32([AREA_GLOSSY]))
+    lights = dict(oriented_position=np.float32([[0, 1.99, 0]]), oriented_normal=np.float32([[0, -1, 0]]),
+                  oriented_intensity=np.float32([[1, 1, 1]]))
+    cam_front = look_at((0, 0.5, 0), (0, 2, 0))
+    scene = make_scene([floor, mirror], mats, cam_front, **lights, **disk)
+    res = render(scene)
+    assert res.emission.max() == 0                       # not seen by the camera
+    scene.area_visibility = np.int32([AREA_GLOSSY | AREA_CAMERA])
+    direct = render(scene.validate())
+    inside = direct.emission.max(-1) > 0
+    assert inside.sum() > 20
+    np.testing.assert_allclose(direct.emission[inside], np.broadcast_to([5, 4, 3], (inside.sum(), 3)), rtol=1e-6)
+    # the disk's outline: inside the ellipse a^2 + b^2 <= 1 only (a square would show more)
+    assert inside.sum() < 0.85 * (direct.emission.max(-1) >= 0).sum()
+    back = make_scene([floor, mirror], mats, look_at((0, 0.5, 0), (0, -1, 0)), **lights, **disk)
+    mirrored = render(back)
+    seen = mirrored.emission.max(-1) > 0
+    assert seen.sum() > 5
+    np.testing.assert_allclose(mirrored.emission[seen], np.broadcast_to(0.9 * np.float32([5, 4, 3]),
+                                                                        (seen.sum(), 3)), rtol=1e-5)
+    lc = render(back, reference=False, error=0.0)
+    np.testing.assert_allclose(lc.radiance, mirrored.radiance, rtol=2e-5, atol=1e-8)
+
+
+def _sky_plane(n_sky, exponent, widen, w=40, h=30):
+    from lightcuts_core import conversions
+    d, irr = conversions.uniform_sky_to_directional(np.array([0.5, 0.6, 0.8]), n_sky, 0)
+    kw = {}
+    if widen:
+        kw["directional_solid_angle"] = np.full(n_sky, conversions.sky_sample_solid_angle(n_sky), np.float32)
+    plane = (quad((0, 0, 0), (3, 0, 0), (0, 3, 0)), 0)
+    scene = make_scene([plane], [dict(diffuse=0.1, specular=0.3, exponent=exponent)],
+                       look_at((0, -2, 1.0), (0, 0.5, 0)), directional_direction=d.astype(np.float32),
+                       directional_irradiance=irr.astype(np.float32), **kw)
+    scene.width, scene.height = w, h
+    return scene.validate()
+
+
+def _largest_block_error(a, b, size=4):
+    h, w = (a.shape[0] // size) * size, (a.shape[1] // size) * size
+    sa = a[:h, :w].reshape(h // size, size, w // size, size).sum((1, 3))
+    sb = b[:h, :w].reshape(h // size, size, w // size, size).sum((1, 3))
+    keep = sb > 1e-6
+    return float((np.abs(sa - sb)[keep] / sb[keep]).max())
+
+
+def test_sky_samples_widen_glossy_lobes_and_smooth_the_blotches():
+    """A roughness-0.3 lobe (n = 245) under a sky of 1,024 directional lights
+    shows each light as a blotch; widened by each light's solid angle it is
+    closer to the same sky sampled by 16,384 lights (whose own widening is
+    16 times smaller)."""
+    lum = np.float32([0.2126, 0.7152, 0.0722])
+    truth = render(_sky_plane(16384, 245.0, True)).radiance @ lum
+    plain = render(_sky_plane(1024, 245.0, False)).radiance @ lum
+    widened = render(_sky_plane(1024, 245.0, True)).radiance @ lum
+    e_plain, e_wide = _largest_block_error(plain, truth), _largest_block_error(widened, truth)
+    assert e_plain > 0.08 and e_wide < 0.6 * e_plain, (e_plain, e_wide)
+    # the energy is kept: the image's mean within 1%
+    assert abs(widened.sum() / truth.sum() - 1) < 0.01
+
+
+@pytest.mark.parametrize("block_cuts", [False, True])
+def test_widened_lobes_stay_within_the_cut_bounds(block_cuts):
+    from cut_bounds import assert_within_cut_bound
+    scene = _sky_plane(1024, 245.0, True)
+    ref = render(scene, reference=True)
+    lc = render(scene, reference=False, error=0.02, block_cuts=block_cuts)
+    assert_within_cut_bound(lc, ref, f"block_cuts={block_cuts}")
+    exact = render(scene, reference=False, error=0.0, block_cuts=block_cuts)
+    np.testing.assert_allclose(exact.radiance, ref.radiance, rtol=2e-5, atol=1e-8)

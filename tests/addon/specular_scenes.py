@@ -1,0 +1,160 @@
+"""Matched scenes for specular paths (issue 13, items 4, 5 and 7), built in
+code with bpy and rendered by Cycles once (tests/data/make_specular_refs.py)
+and by the Lightcuts engine (tests/addon/test_specular_cycles.py).
+
+Every scene: the matched scenes' floor (tests/addon/matched_scenes.py), a
+back wall, Diffuse BSDF (Lambert) materials for the lit surroundings, one
+specular object of the kind, a black world unless said, 80 x 60 pixels.
+Cycles runs direct light plus specular bounces and no diffuse bounces
+(``cycles_settings_specular``: max 8, glossy 4, transmission 8, transparent
+8, diffuse 0, pixel-centre Gaussian 0.01 px filter): the Lightcuts engine
+reads the same limits from ``scene.cycles``.
+
+Kinds:
+- ``glass_sphere``: a smooth Glass BSDF sphere (IOR 1.45) in front of the lit wall.
+- ``glass_pane``: a 3 cm thick Glass BSDF window pane (IOR 1.5) before the wall.
+- ``mirror``: a Glossy BSDF of roughness 0 (a perfect mirror) showing the boxes.
+- ``metal``: a Principled metal (metallic 1, roughness 0.05) reflecting an area light.
+- ``leaf``: a Principled card of Alpha 0.35 before the wall (its shadow transparent).
+- ``screen``: an Emission screen seen directly and in a mirror.
+- ``glossy_sky``: a Principled cube of roughness 0.3 under a uniform world and a 5 deg sun.
+"""
+
+from __future__ import annotations
+
+import math
+
+import bpy
+from mathutils import Vector
+
+import matched_scenes as ms
+from lightcuts_addon.cycles_reference import cycles_settings as _cycles_settings
+
+KINDS = ("glass_sphere", "glass_pane", "mirror", "metal", "leaf", "screen", "glossy_sky")
+WIDTH, HEIGHT = 80, 60
+BOUNCES = dict(max_bounces=8, glossy_bounces=4, transmission_bounces=8, transparent_max_bounces=8)
+
+
+def _material(name, kind, **inputs):
+    """A material of one shader node of bl_idname ``kind`` with constant inputs."""
+    mat = bpy.data.materials.new(name)
+    mat.use_nodes = True
+    nt = mat.node_tree
+    for node in list(nt.nodes):
+        if node.bl_idname != "ShaderNodeOutputMaterial":
+            nt.nodes.remove(node)
+    out = next(n for n in nt.nodes if n.bl_idname == "ShaderNodeOutputMaterial")
+    node = nt.nodes.new(kind)
+    for key, value in inputs.items():
+        if key.startswith("prop_"):
+            setattr(node, key[5:], value)
+            continue
+        socket = node.inputs[key]
+        if isinstance(value, tuple) and len(value) == 3 and socket.type == "RGBA":
+            value = (*value, 1.0)
+        socket.default_value = value
+    nt.links.new(node.outputs[0], out.inputs["Surface"])
+    return mat
+
+
+def _quad(scene, name, corners, material):
+    return ms._mesh_object(scene, name, corners, [(0, 1, 2, 3)], material)
+
+
+def _surroundings(scene, wall_y=2.0):
+    """The back wall and a point light and an area light (invisible to the
+    camera, seen in reflections, as Cycles' defaults)."""
+    wall = ms._diffuse_material("Wall", (0.7, 0.65, 0.55))
+    _quad(scene, "Wall", [(-5, wall_y, 0), (5, wall_y, 0), (5, wall_y, 4), (-5, wall_y, 4)], wall)
+    ms._light(scene, "Key", "POINT", (-1.5, -2.0, 3.0), 250.0, colour=(1.0, 0.95, 0.9), shadow_soft_size=0.0)
+    ms._light(scene, "Panel", "AREA", (1.2, -1.0, 2.6), 150.0, target=(0.0, 1.0, 0.5), shape="RECTANGLE",
+              size=1.0, size_y=0.5)
+
+
+def _sphere(scene, name, material, location, radius):
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=48, ring_count=24, radius=radius, location=location)
+    ob = bpy.context.active_object
+    ob.name = name
+    ob.data.materials.append(material)
+    bpy.ops.object.shade_smooth()
+    return ob
+
+
+def _box(scene, name, material, lo, hi):
+    v, f = ms._closed_box(lo, hi)
+    return ms._mesh_object(scene, name, v, f, material)
+
+
+def build_scene(kind: str):
+    """A fresh bpy state holding the specular matched scene of ``kind``."""
+    if kind not in KINDS:
+        raise ValueError(f"kind: expected one of {KINDS}, got {kind!r}")
+    scene = ms._base_scene()
+    scene.render.resolution_x, scene.render.resolution_y = WIDTH, HEIGHT
+    if kind != "glossy_sky":
+        _surroundings(scene)
+    if kind == "glass_sphere":
+        glass = _material("Glass", "ShaderNodeBsdfGlass", Color=(1.0, 1.0, 1.0), Roughness=0.0, IOR=1.45)
+        _sphere(scene, "GlassSphere", glass, (0.1, -1.2, 0.75), 0.7)
+    elif kind == "glass_pane":
+        glass = _material("Pane", "ShaderNodeBsdfGlass", Color=(0.95, 1.0, 0.97), Roughness=0.0, IOR=1.5)
+        _box(scene, "Pane", glass, (-1.2, -1.6, 0.2), (1.2, -1.57, 1.8))
+    elif kind == "mirror":
+        mirror = _material("Mirror", "ShaderNodeBsdfGlossy", Color=(0.9, 0.9, 0.9), Roughness=0.0)
+        _quad(scene, "Mirror", [(-2.5, 1.2, 0.05), (1.0, 1.9, 0.05), (1.0, 1.9, 2.5), (-2.5, 1.2, 2.5)], mirror)
+    elif kind == "metal":
+        metal = _material("Metal", "ShaderNodeBsdfPrincipled", **{"Base Color": (0.9, 0.75, 0.5),
+                                                                  "Metallic": 1.0, "Roughness": 0.05})
+        _quad(scene, "MetalPlate", [(-1.6, -1.5, 0.02), (1.6, -1.5, 0.02), (1.6, 1.2, 0.9), (-1.6, 1.2, 0.9)],
+              metal)
+    elif kind == "leaf":
+        leaf = _material("Leaf", "ShaderNodeBsdfPrincipled", **{"Base Color": (0.2, 0.6, 0.15), "Alpha": 0.35,
+                                                                "Roughness": 0.5})
+        _quad(scene, "LeafCard", [(-1.0, 0.2, 0.4), (0.8, 0.6, 0.4), (0.8, 0.6, 1.9), (-1.0, 0.2, 1.9)], leaf)
+    elif kind == "screen":
+        screen = _material("Screen", "ShaderNodeEmission", Color=(0.9, 0.95, 1.0), Strength=3.0)
+        _quad(scene, "Screen", [(-1.81, -0.02, 0.7), (-1.19, 1.02, 0.7), (-1.19, 1.02, 1.6), (-1.81, -0.02, 1.6)],
+              screen)
+        # a mirror on the right turned so that it shows the screen: its normal
+        # halves the camera ray and the direction to the screen
+        mirror = _material("Mirror", "ShaderNodeBsdfGlossy", Color=(0.9, 0.9, 0.9), Roughness=0.0)
+        c = Vector((1.5, 1.2, 1.1))
+        n = ((Vector((-1.5, 0.5, 1.15)) - c).normalized() - (c - Vector((0.0, -5.0, 3.6))).normalized()).normalized()
+        t1 = n.cross(Vector((0, 0, 1))).normalized() * 0.8
+        t2 = t1.cross(n).normalized() * 0.9
+        _quad(scene, "Mirror", [tuple(c - t1 - t2), tuple(c + t1 - t2), tuple(c + t1 + t2), tuple(c - t1 + t2)],
+              mirror)
+    elif kind == "glossy_sky":
+        cube = _material("Glossy", "ShaderNodeBsdfPrincipled", **{"Base Color": (0.5, 0.15, 0.1),
+                                                                  "Roughness": 0.3})
+        _box(scene, "GlossyCube", cube, (-0.6, -1.4, 0.0), (0.6, -0.2, 1.2))
+        bg = next(n for n in scene.world.node_tree.nodes if n.bl_idname == "ShaderNodeBackground")
+        bg.inputs["Color"].default_value = (0.5, 0.6, 0.8, 1.0)
+        bg.inputs["Strength"].default_value = 1.0
+        sun = ms._light(scene, "Sun", "SUN", (0, 0, 5), 3.0, angle=math.radians(5.0))
+        sun.rotation_euler = (math.radians(40), 0.0, math.radians(-150))
+    bpy.context.view_layer.update()
+    set_bounces(scene)
+    return scene
+
+
+def set_bounces(scene):
+    """The Light Paths limits both renderers use (scene.cycles)."""
+    c = scene.cycles
+    for key, value in BOUNCES.items():
+        setattr(c, key, value)
+    c.diffuse_bounces = 0
+    c.volume_bounces = 0
+    return scene
+
+
+def cycles_settings_specular(scene, samples: int, seed: int = 1, threads: int = 2):
+    """Pixel-centre Cycles (matched_scenes.cycles_settings) with direct
+    light plus specular bounces (BOUNCES), no diffuse bounces, no glossy
+    filter, caustics on (Cycles' defaults)."""
+    _cycles_settings(scene, samples, seed, threads)
+    set_bounces(scene)
+    scene.cycles.blur_glossy = 0.0
+    scene.cycles.caustics_reflective = True
+    scene.cycles.caustics_refractive = True
+    return scene

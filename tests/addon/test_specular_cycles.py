@@ -1,0 +1,93 @@
+"""Specular paths against converged Cycles renders (issue 13, items 4, 5, 7).
+
+The scenes of specular_scenes.py (glass sphere, glass pane, mirror, a
+roughness-0.05 metal reflecting an area light, an alpha card, an emissive
+screen seen directly and in a mirror, a roughness-0.3 cube under a sky and a
+5 degree sun) rendered by the Lightcuts engine (pixel-centre sampling, spp 1,
+the scene's Light Paths limits) against tests/data/cycles_spec_<kind>.exr
+(tests/data/make_specular_refs.py). Over the pixels whose reference
+luminance exceeds 1% of the mean:
+
+- mean relative luminance error <= 3% (1.5% for glossy_sky);
+- no spikes: no pixel brighter than Cycles' brightest by more than 10%;
+- glossy_sky, no blotches: the largest relative error of a 4x4 block's
+  summed luminance <= 5%.
+"""
+
+import importlib
+import os
+import sys
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+DATA = os.path.join(HERE, "..", "data")
+sys.path.insert(0, HERE)
+sys.path.insert(0, DATA)
+
+import check_units  # noqa: E402
+import specular_scenes  # noqa: E402
+
+LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
+MEAN_REL_ERR = {"glossy_sky": 0.015}
+DEFAULT_MEAN_REL_ERR = 0.03
+SPIKE = 1.10
+BLOCK_ERR = 0.05
+BUDGET = 4096
+
+
+def _reference(kind):
+    path = os.path.join(DATA, f"cycles_spec_{kind}.exr")
+    if not os.path.exists(path):
+        pytest.fail(f"{path} is missing: run tests/data/make_specular_refs.py {kind}")
+    from lightcuts_addon.cycles_reference import read_rgb
+    return read_rgb(path)
+
+
+def block_errors(img, ref, size=4):
+    """Relative error of each size x size block's summed luminance (blocks
+    whose reference is above 1% of the mean)."""
+    y, yr = img @ LUMINANCE, ref @ LUMINANCE
+    h, w = (y.shape[0] // size) * size, (y.shape[1] // size) * size
+    by = y[:h, :w].reshape(h // size, size, w // size, size).sum((1, 3))
+    br = yr[:h, :w].reshape(h // size, size, w // size, size).sum((1, 3))
+    keep = br > 0.01 * br.mean()
+    return np.abs(by - br)[keep] / br[keep]
+
+
+def render_lightcuts(kind, tmp_path, addon):
+    scene = specular_scenes.build_scene(kind)
+    scene.render.engine = "LIGHTCUTS"
+    props = scene.lightcuts
+    props.spp = 1
+    props.light_budget = BUDGET
+    props.seed = 0
+    scene.render.image_settings.file_format = "OPEN_EXR"
+    scene.render.image_settings.color_depth = "32"
+    scene.view_settings.view_transform = "Standard"
+    scene.render.filepath = str(tmp_path / f"lightcuts_{kind}.exr")
+    bpy.ops.render.render(write_still=True)
+    engine = importlib.import_module(addon.__name__ + ".engine")
+    assert engine.LAST_RENDER.get("error") is None, engine.LAST_RENDER.get("error")
+    from lightcuts_addon.cycles_reference import read_rgb
+    return read_rgb(scene.render.filepath), engine.LAST_RENDER
+
+
+@pytest.mark.parametrize("kind", specular_scenes.KINDS)
+def test_specular_paths_match_cycles(kind, addon, tmp_path):
+    ref = _reference(kind)
+    img, last = render_lightcuts(kind, tmp_path, addon)
+    stats = check_units.compare(img, ref)
+    y, yr = img @ LUMINANCE, ref @ LUMINANCE
+    blocks = block_errors(img, ref)
+    print(f"{kind}: mean |rel err| {100 * stats['mean_rel_err']:.2f}%, bias {100 * stats['bias']:+.2f}%, "
+          f"brightest {y.max():.4g} / Cycles {yr.max():.4g}, largest 4x4 block error {100 * blocks.max():.2f}%, "
+          f"{stats['pixels']} px")
+    assert stats["pixels"] > 1000
+    assert stats["mean_rel_err"] <= MEAN_REL_ERR.get(kind, DEFAULT_MEAN_REL_ERR), stats
+    assert y.max() <= SPIKE * yr.max(), (y.max(), yr.max())
+    if kind == "glossy_sky":
+        assert blocks.max() <= BLOCK_ERR, blocks.max()

@@ -1,0 +1,59 @@
+"""Render the converged Cycles references of the specular matched scenes
+(tests/addon/specular_scenes.py; run once).
+
+    .venv/bin/python tests/data/make_specular_refs.py [KIND ...] [--samples N]
+
+As make_cycles_refs.py: two Cycles renders with seeds 1 and 2, N/2 samples
+each (specular_scenes.cycles_settings_specular: direct light plus specular
+bounces, no diffuse bounces, pixel-centre Gaussian 0.01 px filter,
+denoising and adaptive sampling off, CPU), averaged and written as
+tests/data/cycles_spec_<kind>.exr with the noise estimate in its header.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(HERE, "..", "addon"))
+sys.path.insert(0, HERE)
+
+import bpy  # noqa: E402
+
+import make_cycles_refs  # noqa: E402
+import specular_scenes  # noqa: E402
+from lightcuts_addon.cycles_reference import read_rgb  # noqa: E402
+
+DEFAULT_SAMPLES = 4096
+
+
+def render_cycles(kind, samples, seed, tmpdir):
+    scene = specular_scenes.build_scene(kind)
+    specular_scenes.cycles_settings_specular(scene, samples, seed)
+    path = os.path.join(tmpdir, f"{kind}_{seed}.exr")
+    scene.render.filepath = path
+    bpy.ops.render.render(write_still=True)
+    return read_rgb(path)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    kinds = list(specular_scenes.KINDS)
+    ap.add_argument("kinds", nargs="*", default=kinds, help=f"any of {', '.join(kinds)} (default: all)")
+    ap.add_argument("--samples", type=int, default=DEFAULT_SAMPLES, help="total samples (split over two seeds)")
+    ap.add_argument("--out", default=HERE)
+    args = ap.parse_args(argv)
+    unknown = sorted(set(args.kinds) - set(kinds))
+    if unknown:
+        ap.error(f"unknown kinds {unknown}: expected any of {kinds}")
+    with tempfile.TemporaryDirectory() as tmp:
+        for kind in args.kinds:
+            make_cycles_refs.converge(lambda n, seed: render_cycles(kind, n, seed, tmp), kind, args.samples,
+                                      os.path.join(args.out, f"cycles_spec_{kind}.exr"))
+
+
+if __name__ == "__main__":
+    main()
