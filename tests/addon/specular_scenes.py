@@ -17,7 +17,8 @@ Kinds:
 - ``metal``: a Principled metal (metallic 1, roughness 0.05) reflecting an area light.
 - ``leaf``: a Principled card of Alpha 0.35 before the wall (its shadow transparent).
 - ``screen``: an Emission screen seen directly and in a mirror.
-- ``glossy_sky``: a Principled cube of roughness 0.3 under a uniform world and a 5 deg sun.
+- ``glossy_sky``: a Principled cube of roughness 0.3 under a uniform world and a 5 deg sun
+  (glossy bounces 0: the lobe sees the sky and the sun, not the lit floor).
 """
 
 from __future__ import annotations
@@ -135,11 +136,18 @@ def build_scene(kind: str):
         sun.rotation_euler = (math.radians(40), 0.0, math.radians(-150))
     bpy.context.view_layer.update()
     set_bounces(scene)
+    if kind == "glossy_sky":
+        # a rough lobe's glossy bounces would see the lit floor (indirect
+        # light the engine does not trace); with none Cycles' glossy lobe
+        # still sees the world and the sun (emitters, "terminate after
+        # transparent"), as the engine's directional lights light it
+        scene.cycles.glossy_bounces = 0
     return scene
 
 
 def set_bounces(scene):
-    """The Light Paths limits both renderers use (scene.cycles)."""
+    """The Light Paths limits both renderers use (scene.cycles): BOUNCES,
+    no diffuse or volume bounces."""
     c = scene.cycles
     for key, value in BOUNCES.items():
         setattr(c, key, value)
@@ -150,10 +158,13 @@ def set_bounces(scene):
 
 def cycles_settings_specular(scene, samples: int, seed: int = 1, threads: int = 2):
     """Pixel-centre Cycles (matched_scenes.cycles_settings) with direct
-    light plus specular bounces (BOUNCES), no diffuse bounces, no glossy
-    filter, caustics on (Cycles' defaults)."""
+    light plus specular bounces (the scene's limits of build_scene), no
+    diffuse bounces, no glossy filter, caustics on (Cycles' defaults)."""
+    limits = {k: getattr(scene.cycles, k) for k in BOUNCES}
     _cycles_settings(scene, samples, seed, threads)
     set_bounces(scene)
+    for key, value in limits.items():
+        setattr(scene.cycles, key, value)
     scene.cycles.blur_glossy = 0.0
     scene.cycles.caustics_reflective = True
     scene.cycles.caustics_refractive = True

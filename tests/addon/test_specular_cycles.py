@@ -37,6 +37,9 @@ DEFAULT_MEAN_REL_ERR = 0.03
 SPIKE = 1.10
 BLOCK_ERR = 0.05
 BUDGET = 4096
+# Lightcuts error threshold per kind (the engine's default 0.02): the uniform
+# sky as in test_cycles_match (at 0.02 the floor came out 2-3% bright).
+ERROR = {"glossy_sky": 0.01}
 
 
 def _reference(kind):
@@ -65,6 +68,7 @@ def render_lightcuts(kind, tmp_path, addon):
     props.spp = 1
     props.light_budget = BUDGET
     props.seed = 0
+    props.error = ERROR.get(kind, 0.02)
     scene.render.image_settings.file_format = "OPEN_EXR"
     scene.render.image_settings.color_depth = "32"
     scene.view_settings.view_transform = "Standard"

@@ -25,7 +25,8 @@ def quad(center, u, v):
 
 def make_scene(quads, materials, camera, **lights):
     """quads: list of (triangles (2,3,3), material index); materials: list of
-    dicts with diffuse, specular, exponent, alpha, emission, transmission, ior."""
+    dicts with diffuse, specular, exponent, alpha, emission, transmission,
+    transmission_reflection (default: transmission), ior."""
     tris = np.concatenate([q for q, _ in quads])
     mat = np.concatenate([np.full(q.shape[0], m, np.int32) for q, m in quads])
     fn = face_normals(tris)
@@ -47,6 +48,9 @@ def make_scene(quads, materials, camera, **lights):
         mat_diffuse=col("diffuse", 0.0), mat_specular=col("specular", 0.0),
         mat_exponent=col("exponent", 0.0, False), mat_alpha=col("alpha", 1.0, False),
         mat_emission=col("emission", 0.0), mat_transmission=col("transmission", 0.0),
+        # (a Glass BSDF: its colour weights the reflection as the refraction)
+        mat_transmission_reflection=np.float32([np.broadcast_to(np.float32(m.get(
+            "transmission_reflection", m.get("transmission", 0.0))), (3,)) for m in materials]),
         mat_ior=col("ior", 1.5, False), mat_names=tuple(f"m{i}" for i in range(len(materials))),
         camera_to_world=camera, camera_type="PERSP", camera_fov=math.radians(50.0),
         width=W, height=H, clip_start=0.01, clip_end=100.0, **base).validate()
