@@ -84,6 +84,9 @@ bench-cluster: $(STAMP)          # tiles on local:1 and local:2, bytes sent, mod
 cluster: $(STAMP)
 	$(PY) -m pip install --quiet "dask==2026.8.0" "distributed==2026.8.0"
 
+bench-specular: $(STAMP)         # specular paths' cost per secondary point (core)
+	$(PY) tools/bench/bench_specular.py scaling
+
 # Installable extension zips, one per platform, into dist/.
 extension: $(STAMP)
 	$(PY) tools/build_extension.py

@@ -29,7 +29,7 @@ import bpy
 from mathutils import Vector
 
 import matched_scenes as ms
-from lightcuts_addon.cycles_reference import cycles_settings as _cycles_settings
+from tools.bench.cycles_reference import cycles_settings as _cycles_settings
 
 KINDS = ("glass_sphere", "glass_pane", "mirror", "metal", "leaf", "screen", "glossy_sky")
 WIDTH, HEIGHT = 80, 60

@@ -46,7 +46,7 @@ def _reference(kind):
     path = os.path.join(DATA, f"cycles_spec_{kind}.exr")
     if not os.path.exists(path):
         pytest.fail(f"{path} is missing: run tests/data/make_specular_refs.py {kind}")
-    from lightcuts_addon.cycles_reference import read_rgb
+    from tools.bench.cycles_reference import read_rgb
     return read_rgb(path)
 
 
@@ -76,7 +76,7 @@ def render_lightcuts(kind, tmp_path, addon):
     bpy.ops.render.render(write_still=True)
     engine = importlib.import_module(addon.__name__ + ".engine")
     assert engine.LAST_RENDER.get("error") is None, engine.LAST_RENDER.get("error")
-    from lightcuts_addon.cycles_reference import read_rgb
+    from tools.bench.cycles_reference import read_rgb
     return read_rgb(scene.render.filepath), engine.LAST_RENDER
 
 

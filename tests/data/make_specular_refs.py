@@ -18,14 +18,13 @@ import sys
 import tempfile
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, os.path.join(HERE, "..", "addon"))
-sys.path.insert(0, HERE)
+sys.path[:0] = [os.path.join(HERE, "..", ".."), os.path.join(HERE, "..", "addon"), HERE]  # (run as a script)
 
 import bpy  # noqa: E402
 
 import make_cycles_refs  # noqa: E402
 import specular_scenes  # noqa: E402
-from lightcuts_addon.cycles_reference import read_rgb  # noqa: E402
+from tools.bench.cycles_reference import read_rgb  # noqa: E402
 
 DEFAULT_SAMPLES = 4096
 

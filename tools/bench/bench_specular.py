@@ -94,10 +94,10 @@ def scaling(args):
 
 
 def conference(args):
-    sys.path.insert(0, os.path.join(ROOT, "tests", "addon"))
+    sys.path[:0] = [ROOT, os.path.join(ROOT, "tests", "addon")]
     import bpy
     import specular_scenes
-    from lightcuts_addon.cycles_reference import read_rgb, write_rgb
+    from tools.bench.cycles_reference import read_rgb, write_rgb
     import lightcuts_addon
     try:
         lightcuts_addon.register()
