@@ -422,12 +422,12 @@ class Renderer:
             setup = self.light_setup(settings, cancel)
             visibility = None
             grid_warning = None
-            if settings.visibility_grid and not settings.visibility_grid_adaptive and not settings.reference:
+            if settings.visibility_grid and not settings.reference:
                 if has_transparency(self.scene):
                     # (its sampled shadow rays treat every surface as opaque)
                     grid_warning = ("Invisible clusters (the visibility grid) are off: the scene has "
                                     "partly transparent surfaces (alpha < 1), which it does not see through")
-                else:
+                elif not settings.visibility_grid_adaptive:
                     visibility = self.visibility_grid(settings.visibility_cache_dir, setup, cancel)
         except Cancelled:
             return self._cancelled_result(t_start)

@@ -342,14 +342,16 @@ def export_lights(depsgraph, light_budget: int, seed: int):
             a["radiance"], int(n), _seed_for(seed, i)) for i, (a, n) in enumerate(zip(areas, counts_area))]
         for key, k in (("oriented_position", 0), ("oriented_normal", 1), ("oriented_intensity", 2)):
             arrays[key] = np.ascontiguousarray(np.concatenate([p[k] for p in parts]), np.float32)
+    flat = [a for a in areas if a["shape"] != "SPHERE"]   # (sphere lights: not drawn)
+    if flat:
         # the lights' shapes, seen by specular rays (Scene.area_*)
-        arrays["area_center"] = np.float32([a["center"] for a in areas])
-        arrays["area_u"] = np.float32([a["u_axis"] * 0.5 * a["size_u"] for a in areas])
-        arrays["area_v"] = np.float32([a["v_axis"] * 0.5 * a["size_v"] for a in areas])
-        arrays["area_normal"] = np.float32([a["normal"] for a in areas])
-        arrays["area_radiance"] = np.float32([a["radiance"] for a in areas])
-        arrays["area_disk"] = np.int32([a["shape"] in ("DISK", "ELLIPSE") for a in areas])
-        arrays["area_visibility"] = np.int32([a["seen_by"] for a in areas])
+        arrays["area_center"] = np.float32([a["center"] for a in flat])
+        arrays["area_u"] = np.float32([a["u_axis"] * 0.5 * a["size_u"] for a in flat])
+        arrays["area_v"] = np.float32([a["v_axis"] * 0.5 * a["size_v"] for a in flat])
+        arrays["area_normal"] = np.float32([a["normal"] for a in flat])
+        arrays["area_radiance"] = np.float32([a["radiance"] for a in flat])
+        arrays["area_disk"] = np.int32([a["shape"] in ("DISK", "ELLIPSE") for a in flat])
+        arrays["area_visibility"] = np.int32([a["seen_by"] for a in flat])
     if suns:
         parts = []
         solid_angles = []
