@@ -29,7 +29,9 @@ warnings name it for every socket still unbaked.
 
 Not baked (a warning names material, node and socket; the socket's own
 value is used): objects without a UV map, materials used by more than one
-object (one image cannot hold several UV layouts), shader-typed outputs.
+object (one image cannot hold several UV layouts), shader-typed outputs,
+nodes whose value depends on the ray or the view (NOT_BAKEABLE: Light Path,
+Fresnel, Layer Weight, Ambient Occlusion...), material previews.
 """
 
 from __future__ import annotations
@@ -43,6 +45,10 @@ from .export.nodes import bake_sources
 
 BAKE_RESOLUTION = 256
 PREFIX = "LC bake "
+# Nodes whose value depends on the ray or the view: a bake over UVs would be wrong
+NOT_BAKEABLE = {'ShaderNodeLightPath', 'ShaderNodeFresnel', 'ShaderNodeLayerWeight', 'ShaderNodeAmbientOcclusion',
+                'ShaderNodeCameraData', 'ShaderNodeBevel', 'ShaderNodeWireframe', 'ShaderNodeParticleInfo',
+                'ShaderNodeHairInfo', 'ShaderNodePointInfo', 'ShaderNodeLightFalloff', 'ShaderNodeTexSky'}
 
 
 def _subgraph_digest(node, out_name, h, seen):
@@ -126,7 +132,7 @@ def bake_procedurals(scene, resolution=BAKE_RESOLUTION) -> tuple[int, list[str]]
         material = bpy.data.materials.get(mat_name)
         if material is None or material.node_tree is None:
             continue
-        sources = bake_sources(material)
+        sources = [(n, o) for n, o in bake_sources(material) if n.bl_idname not in NOT_BAKEABLE]
         if not sources:
             continue
         if len(objects) > 1:
@@ -245,6 +251,8 @@ def render_pre(scene, *args):
     """Background renders with the Lightcuts engine bake first (main thread)."""
     if not bpy.app.background or scene.render.engine != 'LIGHTCUTS' or _IN_PRE[0]:
         return
+    if bpy.data.scenes.get(scene.name) != scene:
+        return  # a material / world preview (its own scene): nothing is baked for it
     _IN_PRE[0] = True
     try:
         bake_procedurals(scene)
