@@ -6,7 +6,7 @@ STAMP := $(VENV)/.deps-stamp
 OUT := out
 
 .PHONY: venv test render render-core bench bench-extensions bench-bounds bench-indirect bench-workers \
-	bench-shafts bench-visgrid bench-lighttree bench-cycles bench-gi bench-export bench-viewport bench-dof bench-textures bench-cluster extension cluster check-images clean
+	bench-shafts bench-visgrid bench-lighttree bench-cycles bench-gi bench-export bench-viewport bench-dof bench-textures bench-cluster extension cluster check-images test-matrix clean
 
 venv: $(STAMP)
 
@@ -86,6 +86,12 @@ cluster: $(STAMP)
 
 bench-specular: $(STAMP)         # specular paths' cost per secondary point (core)
 	$(PY) tools/bench/bench_specular.py scaling
+
+# The add-on's smoke test on bpy 4.2, 4.5, 5.0 and the newest 5.x, each in its
+# own .venv-bpy-X/ (large installs; not part of `make test`, CI does not run it).
+# One line per version; tools/test_matrix.py's docstring says what each check is.
+test-matrix:
+	python3 tools/test_matrix.py $(MATRIX_ARGS)
 
 # Installable extension zips, one per platform, into dist/.
 extension: $(STAMP)

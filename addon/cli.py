@@ -485,6 +485,26 @@ def _render_frames_on_cluster(args, scene, frames, out_dir, stem) -> int:
 
 
 def main(argv=None) -> int:
+    """The program (argv None: ``lightcuts-render``) ends the process
+    through exit_process; called with a list it returns the status."""
+    code = _main(argv)
+    if argv is None:
+        exit_process(code)
+    return code
+
+
+def exit_process(code: int) -> None:
+    """End the process with status `code` without the interpreter's
+    finalisation: with the bpy 4.2.23 module a process that registered a
+    RenderEngine segfaults there even after unregistering (measured by
+    tools/test_matrix.py). Called after every output is written, verified
+    and renamed into place, and after _shut_down."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
+def _main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     if args.frames is not None:  # (before Blender loads the file)
         try:
