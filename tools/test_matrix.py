@@ -44,7 +44,7 @@ VERSIONS = {
     "4.2": ("3.11", ["bpy==4.2.23", "numpy==1.26.4"] + DEPS),
     "4.5": ("3.11", ["bpy==4.5.18", "numpy==1.26.4"] + DEPS),
     "5.0": ("3.11", ["bpy==5.0.1", "numpy==1.26.4"] + DEPS),
-    "5.x": ("3.13", ["bpy>=5.1,<6"] + DEPS),  # the newest 5.x; numpy as that bpy pins it
+    "5.x": ("3.13", ["bpy==5.3.1"] + DEPS),  # the newest 5.x (2026-12); numpy as bpy allows (>=2.2,<3)
 }
 
 
