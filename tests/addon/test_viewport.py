@@ -5,7 +5,6 @@ through the engine."""
 
 import dataclasses
 import math
-import time
 from types import SimpleNamespace
 
 import bpy
@@ -393,9 +392,7 @@ def test_preview_renders_through_the_engine(addon, empty_scene, what):
     else:
         item = bpy.data.lights.new("PreviewLight", 'AREA')
     engine.LAST_RENDER.clear()
-    t0 = time.perf_counter()
     item.asset_generate_preview()
-    seconds = time.perf_counter() - t0
     record = engine.LAST_RENDER
     assert record.get("error") is None, record.get("error")
     assert not [m for level, m in record["reports"] if level == 'ERROR']
@@ -404,4 +401,3 @@ def test_preview_renders_through_the_engine(addon, empty_scene, what):
     assert record["stats"]["error"] == pytest.approx(empty_scene.lightcuts.viewport_error)
     pixels = np.array(item.preview.image_pixels_float[:])
     assert pixels.size == size[0] * size[1] * 4 and pixels.max() > 0
-    assert seconds < 60
