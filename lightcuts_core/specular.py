@@ -197,14 +197,21 @@ def _scaled(points: ShadingPoints, weight: np.ndarray) -> ShadingPoints:
     """points with rho_d and rho_s multiplied by weight (P,3)."""
     w = weight.astype(np.float32)
     return ShadingPoints(points.position, points.normal, points.geo_normal, points.wo,
-                         points.diffuse * w, points.specular * w, points.exponent)
+                         points.diffuse * w, points.specular * w, points.exponent,
+                         smooth_normal=points.smooth_normal)
 
 
 def _concat_points(parts: list) -> ShadingPoints:
+    """The points of ``parts`` in order; the smooth normals (normal and bump
+    maps' shadowing term, shading.bump_shadowing) follow, a part without
+    them contributing its shading normal (unmapped)."""
     names = ShadingPoints._ARRAYS
     if not parts:
         return ShadingPoints(*(np.zeros((0, 3) if n != "exponent" else (0,), np.float32) for n in names))
-    return ShadingPoints(*(np.concatenate([getattr(p, n) for p in parts]) for n in names))
+    smooth = None
+    if any(p.smooth_normal is not None for p in parts):
+        smooth = np.concatenate([p.normal if p.smooth_normal is None else p.smooth_normal for p in parts])
+    return ShadingPoints(*(np.concatenate([getattr(p, n) for p in parts]) for n in names), smooth_normal=smooth)
 
 
 def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface_points,
