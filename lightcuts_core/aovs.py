@@ -16,7 +16,13 @@ are (H,W,C) float32 images (row 0 at the top), the others None.
 | ``material_index`` | Material Index | the material's pass index | 0 |
 | ``albedo`` | Denoising Albedo | ``rho_d + rho_s`` (a Diffuse BSDF: its colour) | the background colour |
 | ``denoising_normal`` | Denoising Normal | the shading normal in camera space (x right, y up, z forward) | 0 |
+| ``uv`` | UV | (u, v, 1): the active render UV map at P (``corner_attributes["uv_pass"]``, else ``"uv:"``), (0, 0, 0) on a mesh without one | 0 |
 | ``crypto_object``, ``crypto_material`` | CryptoObject00-02, CryptoMaterial00-02 | 6 (ID, coverage) pairs (cryptomatte.py) | no pair |
+
+The UV pass is Cycles' ``primitive_uv``: the per-corner UVs interpolated
+with P's barycentrics on its triangle, ``(1-b1-b2) uv0 + b1 uv1 + b2 uv2``;
+the barycentrics are solved from P and the triangle's corners (least
+squares in the triangle's plane), so the pass needs no more than the hit.
 
 Mist falloff exponents are Blender's: QUADRATIC 2, LINEAR 1,
 INVERSE_QUADRATIC 0.5. With several samples per pixel, the depth,
@@ -36,7 +42,7 @@ import numpy as np
 AOV_CHANNELS = {"depth": 1, "mist": 1, "normal": 3, "position": 3, "object_index": 1,
                 "material_index": 1, "albedo": 3, "denoising_normal": 3,
                 # Cryptomatte (cryptomatte.py): CRYPTO_LEVELS (ID, coverage) pairs
-                "crypto_object": 12, "crypto_material": 12}
+                "uv": 3, "crypto_object": 12, "crypto_material": 12}
 CRYPTO_LEVELS = 6
 # taken from the pixel's first sample (the others: filter-weighted mean)
 FIRST_SAMPLE = ("depth", "position", "object_index", "material_index")
@@ -66,6 +72,7 @@ class AOVImages:
     material_index: np.ndarray | None = None
     albedo: np.ndarray | None = None
     denoising_normal: np.ndarray | None = None
+    uv: np.ndarray | None = None
     # (H,W,12): CRYPTO_LEVELS (ID, coverage) pairs by falling coverage of the
     # objects (scene.object_names) / materials (scene.mat_names)
     crypto_object: np.ndarray | None = None
@@ -86,6 +93,35 @@ def _camera_frame(scene):
     m = np.asarray(scene.camera_to_world, np.float64)
     rot = m[:3, :3] / np.linalg.norm(m[:3, :3], axis=0, keepdims=True)
     return m[:3, 3], rot[:, 0], rot[:, 1], -rot[:, 2]
+
+
+def barycentrics(tri_vertices: np.ndarray, position: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(b1, b2) (P,) float64 of the points ``position`` (P,3) on the
+    triangles ``tri_vertices`` (P,3,3): P = (1-b1-b2) p0 + b1 p1 + b2 p2,
+    solved in the plane by the normal equations of [e1 e2] b = P - p0."""
+    p = tri_vertices.astype(np.float64)
+    e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+    r = position.astype(np.float64) - p[:, 0]
+    d11, d12, d22 = (e1 * e1).sum(1), (e1 * e2).sum(1), (e2 * e2).sum(1)
+    r1, r2 = (r * e1).sum(1), (r * e2).sum(1)
+    det = np.maximum(d11 * d22 - d12 * d12, 1e-300)
+    return (d22 * r1 - d12 * r2) / det, (d11 * r2 - d12 * r1) / det     # Cramer's rule
+
+
+def uv_values(scene, tri: np.ndarray, position: np.ndarray) -> np.ndarray:
+    """(P,3) float64 (u, v, 1) of the active render UV map at the hits
+    (tri (P,), position (P,3)); (0, 0, 0) where there is no UV map."""
+    attrs = scene.corner_attributes or {}
+    out = np.zeros((tri.shape[0], 3))
+    corners = attrs.get("uv_pass")
+    if corners is None and attrs.get("uv:") is not None:
+        uv = attrs["uv:"]
+        corners = np.concatenate([uv, np.ones(uv.shape[:2] + (1,), uv.dtype)], axis=2)
+    if corners is None or not tri.size:
+        return out
+    b1, b2 = barycentrics(np.take(scene.tri_vertices, tri, axis=0), position)
+    a = np.take(corners, tri, axis=0).astype(np.float64)                  # (P,3,3)
+    return (1 - b1 - b2)[:, None] * a[:, 0] + b1[:, None] * a[:, 1] + b2[:, None] * a[:, 2]
 
 
 def sample_aovs(scene, names, hit: np.ndarray, n_samples: int, tri: np.ndarray, points,
@@ -133,6 +169,8 @@ def sample_aovs(scene, names, hit: np.ndarray, n_samples: int, tri: np.ndarray, 
                 values[hit, 0] = 0 if scene.tri_object is None else scene.tri_object[tri]
             else:
                 values[hit, 0] = scene.tri_material[tri]
+        elif name == "uv":
+            values[hit] = uv_values(scene, tri, points.position)
         elif name == "denoising_normal":
             n = points.normal.astype(np.float64)
             values[hit] = np.stack([n @ right, n @ up, n @ forward], axis=1)

@@ -192,7 +192,8 @@ class Scene:
     # Per-hit materials (surface.py, shader_nodes.py): per-corner attributes
     # by name ("uv:NAME" (T,3,2), "color:NAME" (T,3,4), "tangent:NAME"
     # (T,3,4) world-space tangent + bitangent sign, "generated", "object"
-    # (T,3,3)); one node program per material ('' = the mat_* constants), as
+    # (T,3,3), "uv_pass" (T,3,3) (u, v, 1) of the active render UV map and 0
+    # on meshes without one, for the UV pass, aovs.py); one node program per material ('' = the mat_* constants), as
     # shader_nodes.Program JSON; the image textures the programs look up.
     corner_attributes: dict = dataclasses.field(default_factory=dict)
     mat_program: tuple = ()

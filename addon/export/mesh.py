@@ -103,6 +103,11 @@ class RawMesh:
     missing: list = dataclasses.field(default_factory=list)  # requested attributes the mesh lacks
 
 
+# The UV pass's attribute (lightcuts_core.aovs): (u, v, 1) of the active
+# render UV map per corner, (0, 0, 0) on meshes without one (as Cycles).
+UV_PASS = "uv_pass"
+
+
 def attribute_channels(name: str) -> int:
     """Channels of a per-corner attribute by its name (nodes.py's names)."""
     if name.startswith("uv:"):
@@ -145,7 +150,17 @@ def _read_attributes(mesh, names, corner_vert, loop_start, loop_total, positions
     attrs = mesh.attributes
     for name in sorted(names):
         value = None
-        if name.startswith("uv:") or name.startswith("tangent:"):
+        if name == UV_PASS:
+            layer = next((u for u in mesh.uv_layers if u.active_render), None)
+            if layer is not None:
+                buf = np.ones((n_loop, 3), np.float32)
+                uv = np.empty(n_loop * 2, np.float32)
+                attrs[layer.name].data.foreach_get("vector", uv)
+                buf[:, :2] = uv.reshape(-1, 2)
+                value = buf
+            else:
+                value = np.zeros((n_loop, 3), np.float32)   # Cycles: (0, 0, 0) without a UV map
+        elif name.startswith("uv:") or name.startswith("tangent:"):
             uv_name = name.split(":", 1)[1]
             layer = None
             if uv_name:
@@ -422,8 +437,10 @@ def _normalise_normals(tri_vertices: np.ndarray, tri_normals: np.ndarray) -> Non
     flat[bad_rows] = fn[np.searchsorted(bad_tri, bad_rows // 3)]
 
 
-def export_meshes(depsgraph, material_table) -> MeshExport:
-    """All visible surface geometry of ``depsgraph`` in world space."""
+def export_meshes(depsgraph, material_table, extra_attributes=()) -> MeshExport:
+    """All visible surface geometry of ``depsgraph`` in world space, with
+    the per-corner attributes its materials read plus ``extra_attributes``
+    (e.g. UV_PASS for the UV pass)."""
     warnings: list[str] = []
     warned: set = set()
     cache: dict = {}  # geometry key -> LocalMesh or None
@@ -459,7 +476,7 @@ def export_meshes(depsgraph, material_table) -> MeshExport:
         matrix = np.array(mw, np.float32)
 
         mats = [material_table.index(slot.material) for slot in ob.material_slots]
-        needed = set()
+        needed = set(extra_attributes)
         for idx in mats:
             program = material_table.infos[idx].program
             if program is not None:

@@ -12,7 +12,7 @@ from . import ExportError
 from .camera import export_camera, render_resolution
 from .emission import export_emission
 from .materials import MaterialTable
-from .mesh import GEOMETRY_TYPES, export_meshes
+from .mesh import GEOMETRY_TYPES, UV_PASS, export_meshes
 from .unsupported import unsupported_settings
 
 LIGHT_GROUPS = {
@@ -93,7 +93,9 @@ def _export_scene(depsgraph, settings, width, height, warnings, camera_object=No
 
     t1 = time.perf_counter()
     materials = MaterialTable()
-    meshes = export_meshes(depsgraph, materials)
+    # the UV pass reads the active render UV map of every mesh
+    uv_pass = bool(getattr(depsgraph.view_layer, "use_pass_uv", False))
+    meshes = export_meshes(depsgraph, materials, (UV_PASS,) if uv_pass else ())
     warnings += meshes.warnings
     warnings += materials.warnings
     warnings += materials.textures.warnings

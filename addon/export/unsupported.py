@@ -33,11 +33,10 @@ from __future__ import annotations
 
 # Blender passes (view_layer attribute -> pass name) that Lightcuts does not
 # produce (those it produces are in passes.py: Depth, Mist, Position, Normal,
-# Object Index, Material Index, Denoising Data but its Denoising Depth,
+# Object Index, Material Index, UV, Denoising Data but its Denoising Depth,
 # Cryptomatte Object and Material).
 UNSUPPORTED_PASSES = (
     ("use_pass_vector", "Vector"),
-    ("use_pass_uv", "UV"),
     ("use_pass_diffuse_direct", "Diffuse Direct"),
     ("use_pass_diffuse_indirect", "Diffuse Indirect"),
     ("use_pass_diffuse_color", "Diffuse Color"),

@@ -1,4 +1,4 @@
-"""Blender's data passes (Depth, Mist, Position, Normal, Object Index,
+"""Blender's data passes (Depth, Mist, Position, Normal, UV, Object Index,
 Material Index, Denoising Normal and Albedo, Cryptomatte) rendered by the Lightcuts
 engine equal Cycles 5.0.1's for the same scene and camera, pixel by pixel
 (one sample at the pixel centre; tests/data/make_pass_refs.py)."""
@@ -18,8 +18,8 @@ import pass_scenes
 from test_passes import read_multilayer_exr
 
 # pass -> channels
-PASSES = {"Depth": "Z", "Mist": "Z", "Position": "XYZ", "Normal": "XYZ", "Object Index": "X",
-          "Material Index": "X", "Denoising Normal": "XYZ", "Denoising Albedo": "RGB",
+PASSES = {"Depth": "Z", "Mist": "Z", "Position": "XYZ", "Normal": "XYZ", "UV": "UVA",
+          "Object Index": "X", "Material Index": "X", "Denoising Normal": "XYZ", "Denoising Albedo": "RGB",
           # Cryptomatte ranks 0 and 1 (ID, coverage): one sample, so coverage 1 and rank 1 empty
           "CryptoObject00": "rgba", "CryptoMaterial00": "rgba"}
 
@@ -47,9 +47,8 @@ def rendered(request, addon, tmp_path_factory):
     from lightcuts_addon import engine
     record = engine.LAST_RENDER
     assert record["error"] is None, record["reports"]
-    # every pass asked is written but UV (no UVs in the exported scene yet)
-    assert [m for level, m in record["reports"] if "pass" in m] == [
-        "View layer 'ViewLayer': the UV pass is not produced by Lightcuts"], record["reports"]
+    # every pass asked is written
+    assert [m for level, m in record["reports"] if "pass" in m] == [], record["reports"]
     return camera, read_multilayer_exr(path), read_multilayer_exr(ref_path)
 
 
@@ -199,3 +198,17 @@ def test_cryptomatte_metadata_in_the_multilayer_exr(addon, tmp_path):
     assert manifest["BoxA"] == f"{name_hash('BoxA'):08x}" and "Floor" in manifest
     channels = read_multilayer_exr(path)
     assert {"ViewLayer.CryptoObject00.r", "ViewLayer.CryptoObject02.a"} <= set(channels)
+
+
+def test_render_layers_node_offers_the_data_passes(rendered):
+    """The compositor's Render Layers node has an output for every data
+    pass switched on (UV included) when Lightcuts renders the scene."""
+    scene = bpy.context.scene
+    tree = bpy.data.node_groups.new("Compositing", "CompositorNodeTree")
+    scene.compositing_node_group = tree
+    layers = tree.nodes.new("CompositorNodeRLayers")
+    layers.scene = scene
+    outputs = {s.name for s in layers.outputs if s.enabled}
+    for name in PASSES:
+        if not name.startswith("Crypto"):
+            assert name in outputs, sorted(outputs)

@@ -106,3 +106,30 @@ def test_object_fields_default_validate_and_round_trip(tmp_path):
     scene.tri_object = np.array([0, 0, 0, 0, 1, 2], np.int32)
     with pytest.raises(SceneError, match="tri_object"):
         scene.validate()
+
+
+def test_uv_pass_interpolates_the_active_uv_map_at_the_hit():
+    """UVs that are a linear function of the position (u = x/3 + 0.5,
+    v = y/5): the pass reproduces that function at every hit; A = 1 where
+    the triangle has a UV map ('uv:'), and the 'uv_pass' attribute (the
+    add-on's, 0 on meshes without a map) is taken as it is."""
+    scene = _looking_down("ORTHO")
+    p = scene.tri_vertices.astype(np.float64)
+    uv = np.stack([p[..., 0] / 3 + 0.5, p[..., 1] / 5], axis=-1).astype(np.float32)
+    scene.corner_attributes = {"uv:": uv}
+    scene.validate()
+    a = render(scene, RenderSettings(aovs=("uv", "position"), processes=False)).aovs
+    hit = np.abs(a.position).sum(-1) > 0
+    assert hit.sum() > 100
+    np.testing.assert_allclose(a.uv[hit, 0], a.position[hit, 0] / 3 + 0.5, atol=2e-6)
+    np.testing.assert_allclose(a.uv[hit, 1], a.position[hit, 1] / 5, atol=2e-6)
+    np.testing.assert_array_equal(a.uv[hit, 2], 1.0)
+    # 'uv_pass' with no map on the lid (object 1): (0, 0, 0) there
+    full = np.concatenate([uv, np.ones(uv.shape[:2] + (1,), np.float32)], axis=2)
+    full[scene.tri_object == 1] = 0
+    scene.corner_attributes = {"uv_pass": full}
+    b = render(scene.validate(), RenderSettings(aovs=("uv", "object_index"), processes=False)).aovs
+    lid = b.object_index[..., 0] == 8
+    assert lid.sum() > 20
+    np.testing.assert_array_equal(b.uv[lid], 0.0)
+    np.testing.assert_allclose(b.uv[~lid & hit], a.uv[~lid & hit], atol=1e-7)
