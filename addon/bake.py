@@ -19,9 +19,17 @@ bpy 5.0.1: ``bpy.ops.object.bake`` called from ``RenderEngine.render``
 hands the bake to the running engine, not to Cycles: it returns FINISHED
 with an empty image and the render's engine instance is freed). It works
 before the render starts, so the bake runs in a pre-render step: the
-``render_pre`` handler registered here bakes when Blender runs in
+``render_init`` handler registered here bakes when Blender runs in
 background (``blender -b ... -f 1``, ``lightcuts-render``, the bpy module:
-the handler runs on the main thread there); in the interactive UI the
+the handler runs on the main thread there). Not ``render_pre``: the bake
+operator shares the scene's render (``RE_NewSceneRender``) and copies the
+scene's settings into it with the engine switched to Cycles, and Blender
+takes a frame's engine from that copy after ``render_init`` but before
+``render_pre``; so a bake in ``render_pre`` made the frame itself render
+with Cycles at the file's Cycles samples (measured, bpy 5.0.1:
+blend_scenes/interior.blend at 80x60 took 104 s in Cycles and never
+reached the Lightcuts engine; 4.6 s with the bake in ``render_init``). An
+animation (``-a``) bakes once, at the job's start. In the interactive UI the
 render job's handlers run on its own thread, where operators are unsafe,
 so the Render button does not bake: the operator ``lightcuts.bake_procedurals``
 (Render menu > Bake Lightcuts Procedurals) does it, and the engine's
@@ -247,8 +255,10 @@ _IN_PRE = [False]
 
 
 @bpy.app.handlers.persistent
-def render_pre(scene, *args):
-    """Background renders with the Lightcuts engine bake first (main thread)."""
+def render_init(scene, *args):
+    """Background renders with the Lightcuts engine bake first (main thread),
+    before Blender copies the scene's render settings for the job (see the
+    module docstring: a bake after that copy renders the frame in Cycles)."""
     if not bpy.app.background or scene.render.engine != 'LIGHTCUTS' or _IN_PRE[0]:
         return
     if bpy.data.scenes.get(scene.name) != scene:
@@ -263,12 +273,12 @@ def render_pre(scene, *args):
 def register():
     bpy.utils.register_class(LIGHTCUTS_OT_bake_procedurals)
     bpy.types.TOPBAR_MT_render.append(_menu)
-    if render_pre not in bpy.app.handlers.render_pre:
-        bpy.app.handlers.render_pre.append(render_pre)
+    if render_init not in bpy.app.handlers.render_init:
+        bpy.app.handlers.render_init.append(render_init)
 
 
 def unregister():
-    if render_pre in bpy.app.handlers.render_pre:
-        bpy.app.handlers.render_pre.remove(render_pre)
+    if render_init in bpy.app.handlers.render_init:
+        bpy.app.handlers.render_init.remove(render_init)
     bpy.types.TOPBAR_MT_render.remove(_menu)
     bpy.utils.unregister_class(LIGHTCUTS_OT_bake_procedurals)

@@ -57,11 +57,15 @@ def render_lightcuts(kind, tmp_path, error=0.002):
     scene.render.image_settings.color_depth = "32"
     scene.view_settings.view_transform = "Standard"
     scene.render.filepath = str(tmp_path / f"lightcuts_{kind}.exr")
-    bpy.ops.render.render(write_still=True)
     import lightcuts_addon
     engine = importlib.import_module(lightcuts_addon.__name__ + ".engine")
+    engine.LAST_RENDER = {}
+    bpy.ops.render.render(write_still=True)
     record = engine.LAST_RENDER
     assert record.get("error") is None, record.get("error")
+    # the frame was rendered by the Lightcuts engine (a bake in render_pre
+    # once made Blender render it with Cycles, which matched the reference)
+    assert record.get("stats", {}).get("lights"), f"the Lightcuts engine did not render {kind}"
     from tools.bench.cycles_reference import read_rgb
     return read_rgb(scene.render.filepath), record
 
