@@ -44,7 +44,7 @@ def transmittance(scene, tracer, origin, direction, tfar, offset_scale,
     than `layers` surfaces) lies in the way. Materials are evaluated at the
     hits (surface.evaluate_surface)."""
     from .scene import face_normals
-    from .surface import SurfaceHit, evaluate_surface
+    from .surface import SurfaceHit, evaluate_surface, uniform_shadow
     n = origin.shape[0]
     vis = np.ones(n, np.float32)
     live = np.arange(n)
@@ -61,17 +61,25 @@ def transmittance(scene, tracer, origin, direction, tfar, offset_scale,
         if live.size == 0:
             break
         tri = hits.tri[inside].astype(np.int64)
-        u, v = hits.u[inside], hits.v[inside]
         x = o[live] + d[live] * hits_t[:, None]
-        nn = scene.tri_normals[tri]
-        sn = (1 - u - v)[:, None] * nn[:, 0] + u[:, None] * nn[:, 1] + v[:, None] * nn[:, 2]
-        sn /= np.maximum(np.linalg.norm(sn, axis=1, keepdims=True), 1e-30)
-        surf = evaluate_surface(scene, SurfaceHit(
-            tri=tri, u=u, v=v, position=x.astype(np.float32), direction=d[live],
-            normal=sn.astype(np.float32), geo_normal=face_normals(scene.tri_vertices[tri])))
-        opaque = (surf.alpha >= 1) | (surf.transmission.max(1) > 0) | (surf.mirror.max(1) > 0)
-        vis[live[opaque]] = 0
-        vis[live] *= np.where(opaque, 0, 1 - surf.alpha).astype(np.float32)
+        # The blockers whose material lets the same through at every point
+        # (most: opaque ones) are not evaluated (surface.uniform_shadow);
+        # the others are, at their hits.
+        factor = uniform_shadow(scene)[scene.tri_material[tri]]     # (NaN: per point)
+        ev = np.flatnonzero(np.isnan(factor))
+        if ev.size:
+            t_ev = tri[ev]
+            u, v = hits.u[inside][ev], hits.v[inside][ev]
+            nn = scene.tri_normals[t_ev]
+            sn = (1 - u - v)[:, None] * nn[:, 0] + u[:, None] * nn[:, 1] + v[:, None] * nn[:, 2]
+            sn /= np.maximum(np.linalg.norm(sn, axis=1, keepdims=True), 1e-30)
+            surf = evaluate_surface(scene, SurfaceHit(
+                tri=t_ev, u=u, v=v, position=x[ev].astype(np.float32), direction=d[live[ev]],
+                normal=sn.astype(np.float32), geo_normal=face_normals(scene.tri_vertices[t_ev])))
+            opaque = (surf.alpha >= 1) | (surf.transmission.max(1) > 0) | (surf.mirror.max(1) > 0)
+            factor[ev] = np.where(opaque, 0, 1 - surf.alpha).astype(np.float32)
+        vis[live] *= factor
+        opaque = factor <= 0
         go = ~opaque & (vis[live] > 0)
         live, hits_t, x = live[go], hits_t[go], x[go]
         o[live] = x + d[live] * step

@@ -162,6 +162,68 @@ def evaluate_surface(scene, hit: SurfaceHit) -> SurfaceSample:
     return near_specular_to_mirror(sample)
 
 
+# Node operations whose outputs are the same at every point when their
+# inputs are (they read no hit attribute, texture, position, normal or
+# view direction for the coverage): a program made only of these has one
+# shadow factor for the whole material (uniform_shadow).
+UNIFORM_OPS = frozenset({"const", "to_float", "math", "vector_math", "mix", "invert", "gamma",
+                         "bright_contrast", "hue_sat", "separate", "combine", "table", "channel",
+                         "mapping", "principled", "bsdf_diffuse", "bsdf_glossy", "emission",
+                         "transparent", "dielectric", "mix_shader", "add_shader"})
+
+
+# program JSON -> its shadow factor (the scenes of one view share programs)
+_UNIFORM_SHADOW: dict = {}
+
+
+def _shadow_factor(alpha, transmission, exponent, specular) -> np.ndarray:
+    """What a blocker lets through of a shadow ray: 0 where it is opaque
+    (covers all, alpha >= 1, or is a dielectric or a mirror: shadow.py),
+    else 1 - alpha."""
+    opaque = (alpha >= 1) | (transmission.max(1) > 0) | (
+        (exponent >= MIRROR_EXPONENT) & (specular.max(1) > 0))
+    return np.where(opaque, 0, 1 - alpha).astype(np.float32)
+
+
+def uniform_shadow(scene) -> np.ndarray:
+    """(M,) float32 per material: the factor a shadow ray crossing it keeps
+    (0 opaque, 1 - alpha partly covering; as shadow.transmittance) where it
+    is the same at every point of the material, NaN where it must be
+    evaluated per point. Same everywhere: a constant material (the mat_*
+    arrays), and a node program made only of UNIFORM_OPS that reads no
+    attribute or texture (evaluated once; a sharp lobe that may be a mirror
+    at some views only when it covers all). Kept on the Scene object (as its
+    parsed programs), each program's value once per process."""
+    cached = getattr(scene, "_uniform_shadow", None)
+    if cached is not None:
+        return cached
+    factor = _shadow_factor(np.asarray(scene.mat_alpha, np.float32).reshape(-1),
+                            np.asarray(scene.mat_transmission, np.float32).reshape(-1, 3),
+                            np.asarray(scene.mat_exponent, np.float32).reshape(-1),
+                            np.asarray(scene.mat_specular, np.float32).reshape(-1, 3))
+    texts = getattr(scene, "mat_program", ()) or ()
+    for m, program in enumerate(_programs(scene)):
+        if program is None:
+            continue
+        value = _UNIFORM_SHADOW.get(texts[m])
+        if value is None:
+            value = np.nan
+            if not (program.attributes or program.textures
+                    or any(op.kind not in UNIFORM_OPS for op in program.ops)):
+                t = shader_nodes.evaluate_constant(program)
+                alpha = np.asarray(t.alpha, np.float32)
+                transmission = np.asarray(t.transmission, np.float32).reshape(1, 3)
+                if alpha[0] >= 1 or transmission.max() > 0 or float(t.exponent[0]) < MIRROR_EXPONENT:
+                    value = float(_shadow_factor(alpha, transmission, np.zeros(1, np.float32),
+                                                 np.zeros((1, 3), np.float32))[0])
+            if len(_UNIFORM_SHADOW) >= 4096:
+                _UNIFORM_SHADOW.clear()
+            _UNIFORM_SHADOW[texts[m]] = value
+        factor[m] = value
+    scene._uniform_shadow = factor
+    return factor
+
+
 def _programs(scene) -> list:
     """The parsed node program (or None) of each material; [] when none."""
     progs = getattr(scene, "programs", None)

@@ -2,6 +2,7 @@
 emitters seen, transparent shadows; Lightcuts at error 0 against the exact
 reference, and the exact reference against closed forms."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -207,6 +208,35 @@ def test_alpha_card_casts_a_transparent_shadow():
     np.testing.assert_allclose(half.radiance[shadow], 0.7 * gone.radiance[shadow], rtol=1e-4)
     lc = render(_card_scene(0.3, cam, **light), reference=False, error=0.0, visibility_grid=False)
     np.testing.assert_allclose(lc.radiance, half.radiance, rtol=2e-5, atol=1e-8)
+
+
+def _principled_json(alpha, attributes=()):
+    from lightcuts_core import shader_nodes as sn
+    args = [[0.8, 0.2, 0.1], [0.0], [0.5], [1.5], [float(alpha)], None, [0.5], [1.0, 1.0, 1.0],
+            [0.0], [0.0, 0.0, 0.0], [0.0]]
+    return sn.Program([sn.Op("principled", 0, args)], 1, 0, list(attributes)).to_json()
+
+
+@pytest.mark.parametrize("card", ["constant", "program", "per_point"])
+def test_shadow_rays_skip_the_material_of_opaque_blockers(card, monkeypatch):
+    """Blockers whose material lets the same through everywhere
+    (surface.uniform_shadow: constants and node programs that read no
+    per-point input) are not evaluated; the shadows equal those found by
+    evaluating every blocker's material, bit for bit."""
+    import lightcuts_core.surface as surface
+    cam = look_at((3.0, -3.0, 1.0), (0.0, 3.0, 1.0))
+    scene = _card_scene(0.3, cam, **sun((0.0, -1.0, 0.0), 1.0))
+    if card != "constant":
+        scene = dataclasses.replace(scene, mat_program=(
+            _principled_json(1.0), _principled_json(0.3, ["uv:"] if card == "per_point" else ()))).validate()
+    want = {"constant": [0.0, 0.7], "program": [0.0, 0.7], "per_point": [0.0, np.nan]}[card]
+    np.testing.assert_allclose(surface.uniform_shadow(scene), want, rtol=1e-6)
+    fast = render(scene, reference=False, error=0.0, visibility_grid=False)
+    monkeypatch.setattr(surface, "uniform_shadow", lambda sc: np.full(len(sc.mat_alpha), np.nan, np.float32))
+    slow = render(scene, reference=False, error=0.0, visibility_grid=False)
+    np.testing.assert_array_equal(fast.radiance, slow.radiance)
+    shadow = fast.radiance.max(-1) > 0
+    assert shadow.any() and not shadow.all()
 
 
 def test_emitter_seen_directly_and_in_a_mirror_and_the_emission_pass():
