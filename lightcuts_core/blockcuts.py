@@ -298,6 +298,10 @@ def _group_errors(forest: LightForest, groups: _Groups, g, nodes, timer, visibil
             err[sel] = np.where(np.isnan(e), np.inf, e)
         if visibility is not None:
             _block_invisibility(err, visibility, groups, g, nodes)
+        # (light linking: 0 where no point of the block receives the node's set)
+        receiving = forest.receive_mask_ranges(groups.points, groups.start[g], groups.end[g], nodes)
+        if receiving is not None:
+            err[~receiving] = 0
     return err
 
 

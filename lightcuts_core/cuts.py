@@ -100,7 +100,15 @@ def _bound_codes(forest):
 
 
 def error_bounds(forest, points, pt, nodes, timer):
-    """Luminance error bound (E,) float32 of each (point, node); 0 at leaves."""
+    """Luminance error bound (E,) float32 of each (point, node); 0 at leaves
+    and where the point does not receive the node's light set (light
+    linking: LightForest.receive_mask)."""
+    err = _error_bounds(forest, points, pt, nodes, timer)
+    receiving = forest.receive_mask(points, pt, nodes)
+    return err if receiving is None else np.where(receiving, err, np.float32(0))
+
+
+def _error_bounds(forest, points, pt, nodes, timer):
     with timer("cut_selection"):
         table, code = forest.bound_tables
         codes = np.take(code, nodes)

@@ -3,6 +3,11 @@ one node space, with the per-node tables the cut refinements read.
 
 Up to four trees: omni, oriented (the scene's own), directional and, when
 the scene holds VPLs, a second oriented tree over them (GROUPS "indirect").
+With light sets (lightsets.py: light linking, shadow linking, Ray
+Visibility, light groups) every kind has one tree per set its lights
+belong to, so that no node mixes two sets: ``node_set`` (K,) is the key of
+a node's tree, and a shading point's mask of the sets it receives
+(``receive_mask``) selects the trees it is lit by.
 Every internal node has the child that keeps its representative light
 (``shared``, whose visibility it reuses: Walter et al. 2005, sec. 4.1) and
 the other one (``other``).
@@ -63,6 +68,13 @@ class LightForest:
     # light: the bounds of the lobes they widen (shading.widened_exponent,
     # bounds._glossy_lobe: n' >= n / (1 + n directional_widen))
     directional_widen: float = 0.0
+    # (K,) int32 light set of each node's tree (lightsets.py; 0 without sets)
+    node_set: np.ndarray | None = None
+    # (K,) int32 light group of each node (-1: none); None without groups
+    node_group: np.ndarray | None = None
+    n_light_groups: int = 0
+    # (S+1, O) bool lightsets.LightSets.receives (None: every point receives every set)
+    receives: np.ndarray | None = None
     # Tables derived from the node arrays, each built on first use (the
     # arrays are never changed after build): see refine_tables,
     # bound_tables, intensity64.
@@ -84,15 +96,18 @@ class LightForest:
             (1, 1, v0, scene.oriented_position[v0:], scene.oriented_intensity[v0:],
              scene.oriented_normal[v0:]),
         ]
+        from .lightsets import LightSets
+        rules = LightSets.of(scene)
         parts, offset, roots, omni_tree = [], 0, [], None
-        for k, group, light_offset, position, intensity, normal in sources:
+        for k, group, light_offset, position, intensity, normal, light_set, index in _split_by_set(
+                sources, rules):
             kind = LIGHT_KINDS[k]
             if position.shape[0] == 0:
                 continue
-            tree = build_light_tree(kind, position, intensity, normal=normal, seed=seed + k + 3 * group,
-                                    scene_diagonal=diag)
-            if kind == "omni":
-                omni_tree = tree
+            tree = build_light_tree(kind, position, intensity, normal=normal,
+                                    seed=seed + k + 3 * group + 7 * light_set, scene_diagonal=diag)
+            if kind == "omni" and index is None:
+                omni_tree = tree   # (with several omni trees: none, fullvisibility's spot test is skipped)
             n_nodes = tree.node_rep.shape[0]
             left, right = tree.node_left, tree.node_right
             internal = left >= 0
@@ -103,7 +118,9 @@ class LightForest:
             parts.append(dict(
                 bbox_min=tree.node_bbox_min, bbox_max=tree.node_bbox_max,
                 cone_axis=tree.node_cone_axis, cone_cos=tree.node_cone_cos,
-                intensity=tree.node_intensity, rep=tree.node_rep + light_offset,
+                intensity=tree.node_intensity,
+                rep=tree.node_rep + light_offset if index is None else index[tree.node_rep],
+                node_set=np.full(n_nodes, light_set, np.int32),
                 kind=np.full(n_nodes, k, np.int8), group=np.full(n_nodes, group, np.int8),
                 shared=np.where(shared >= 0, shared + offset, -1),
                 other=np.where(other >= 0, other + offset, -1),
@@ -123,9 +140,41 @@ class LightForest:
         omega = getattr(scene, "directional_solid_angle", None)
         widen = (float(omega.max()) * WIDEN_SAMPLES / (2 * np.pi)
                  if omega is not None and omega.size else 0.0)
+        if rules is not None:
+            if rules.n_groups:
+                cat["node_group"] = rules.group[cat["node_set"]]
+            cat["receives"] = rules.receives
         return cls(roots=np.asarray(roots, np.int32), n_lights=scene.n_lights,
                    build_seconds=time.perf_counter() - t0, omni_tree=omni_tree,
-                   vpl_min_d2=vpl_min_d2, directional_widen=widen, **cat)
+                   vpl_min_d2=vpl_min_d2, directional_widen=widen,
+                   n_light_groups=rules.n_groups if rules is not None else 0, **cat)
+
+    def receive_mask(self, points, pt, nodes) -> np.ndarray | None:
+        """(E,) bool: point pt (E,) receives the set of node nodes (E,)
+        (light linking, lightsets.py); None when every point receives every
+        set."""
+        obj = getattr(points, "object", None)
+        if self.receives is None or obj is None:
+            return None
+        return self.receives[np.take(self.node_set, nodes), np.take(obj, pt)]
+
+    def receive_mask_ranges(self, points, start, end, nodes) -> np.ndarray | None:
+        """(E,) bool: some point of the ranges [start, end) (E,) of
+        ``points`` receives the set of node nodes (E,) (a block's bound,
+        blockcuts); None when every point receives every set."""
+        obj = getattr(points, "object", None)
+        if self.receives is None or obj is None:
+            return None
+        cached = getattr(points, "_receive_cumsum", None)
+        if cached is None or cached[0] is not self.receives:
+            # (P+1, S) running counts of the points receiving each set
+            counts = np.zeros((obj.shape[0] + 1, self.receives.shape[0]), np.int32)
+            np.cumsum(self.receives[:, obj].T, axis=0, out=counts[1:])
+            cached = (self.receives, counts)
+            points._receive_cumsum = cached
+        counts = cached[1]
+        s = np.take(self.node_set, nodes)
+        return counts[end, s] > counts[start, s]
 
     @property
     def has_indirect(self) -> bool:
@@ -171,6 +220,26 @@ class LightForest:
                 total[internal] = total[self.shared[internal]] + total[self.other[internal]]
             self._intensity64 = np.ascontiguousarray(total.T)
         return self._intensity64
+
+
+def _split_by_set(sources, rules):
+    """The forest's tree sources, each kind's lights split by light set
+    (one tree per set present): (kind, group, light offset, position,
+    intensity, normal, set, index) where index (n,) maps the tree's lights
+    to the kind's light indices (None: the source whole, offset added)."""
+    for k, group, light_offset, position, intensity, normal in sources:
+        if rules is None or position.shape[0] == 0:
+            yield k, group, light_offset, position, intensity, normal, 0, None
+            continue
+        sets = rules.set_of[LIGHT_KINDS[k]][light_offset:light_offset + position.shape[0]]
+        present = np.unique(sets)
+        if present.size == 1:
+            yield k, group, light_offset, position, intensity, normal, int(present[0]), None
+            continue
+        for s in present:   # (a loop over the light sets of a kind)
+            sel = np.flatnonzero(sets == s)
+            yield (k, group, light_offset, position[sel], intensity[sel],
+                   None if normal is None else normal[sel], int(s), (sel + light_offset).astype(np.int32))
 
 
 def _parent_ratio(intensity, shared, other):

@@ -59,7 +59,8 @@ class Tracer:
 
     def __init__(self, tri_vertices: np.ndarray, threads: int | None = None, robust: bool = True):
         self._scene = rtcs.EmbreeScene(robust=robust)
-        self._mesh = TriangleMesh(self._scene, np.ascontiguousarray(tri_vertices, np.float32))
+        self.tri_vertices = np.ascontiguousarray(tri_vertices, np.float32)  # (lightsets.subset_tracer)
+        self._mesh = TriangleMesh(self._scene, self.tri_vertices)
         self.threads = threads or default_threads()
         self._pool = ThreadPoolExecutor(self.threads) if self.threads > 1 else None
         self.rays_traced = 0

@@ -18,7 +18,8 @@ from .raytrace import Tracer, default_threads
 from .scene import Scene, face_normals, with_camera
 from .settings import RenderSettings
 from .shading import ShadingPoints, luminance
-from .shadow import has_transparency, shadow_offset
+from .lightsets import grid_limit
+from .shadow import shadow_offset
 from .specular import trace_camera_paths
 from .surface import SurfaceHit, evaluate_surface
 from .timing import PhaseTimer, merge_timings
@@ -155,6 +156,7 @@ def surface_points(scene: Scene, tri_normal_geo: np.ndarray, origin, direction, 
         specular=surface.specular,
         exponent=surface.exponent,
         smooth_normal=np.ascontiguousarray(smooth_n, np.float32) if mapped else None,
+        object=None if scene.tri_object is None else scene.tri_object[tri],   # (light linking)
     )
     return hit, points, surface
 
@@ -331,7 +333,7 @@ class Renderer:
             raise ValueError("Renderer.update_scene keeps the BVH: the triangles must not change "
                              "(build a new Renderer)")
         lights = [f.name for f in dataclasses.fields(Scene)
-                  if f.name.startswith(("omni_", "oriented_", "directional_"))] + ["n_vpl", "vpl_clamp"]
+                  if f.name.startswith(("omni_", "oriented_", "directional_", "light_set_"))] + ["n_vpl", "vpl_clamp"]
         changed = any(not np.array_equal(getattr(scene, f), getattr(self.scene, f)) for f in lights)
         if changed:
             with PhaseTimer(self.timings)("tree_build"):
@@ -423,10 +425,10 @@ class Renderer:
             visibility = None
             grid_warning = None
             if settings.visibility_grid and not settings.reference:
-                if has_transparency(self.scene):
-                    # (its sampled shadow rays treat every surface as opaque)
-                    grid_warning = ("Invisible clusters (the visibility grid) are off: the scene has "
-                                    "partly transparent surfaces (alpha < 1), which it does not see through")
+                limit = grid_limit(self.scene)
+                if limit:
+                    # (its sampled shadow rays treat every surface as opaque, blocking every light)
+                    grid_warning = f"Invisible clusters (the visibility grid) are off: {limit}"
                 elif not settings.visibility_grid_adaptive:
                     visibility = self.visibility_grid(settings.visibility_cache_dir, setup, cancel)
         except Cancelled:
@@ -514,7 +516,7 @@ class Renderer:
                 settings, floor_white = self.frame_error_floor(setup, points, settings)
         frame_grid_stats = None
         if (settings.visibility_grid and settings.visibility_grid_adaptive and not settings.reference
-                and not has_transparency(self.scene)):
+                and not grid_limit(self.scene)):
             try:
                 with timer("preprocess"):
                     prim = np.flatnonzero(paths.primary)   # (the camera hits)

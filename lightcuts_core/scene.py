@@ -207,6 +207,19 @@ class Scene:
     area_disk: np.ndarray | None = None         # (Na,) 1 = disk / ellipse
     area_visibility: np.ndarray | None = None   # (Na,) AREA_* bits
     directional_solid_angle: np.ndarray | None = None  # (Nd,) sr; None = 0
+    # Light sets (lightsets.py: light linking, shadow linking, Ray
+    # Visibility, light groups); None = one plain set of every light.
+    light_set_omni: np.ndarray | None = None         # (No,) int32 set of each light
+    light_set_oriented: np.ndarray | None = None     # (Nr - n_vpl,) int32 (VPLs: the plain set)
+    light_set_directional: np.ndarray | None = None  # (Nd,) int32
+    light_set_flags: np.ndarray | None = None        # (S,) int32 lightsets.SET_* bits
+    light_set_group: np.ndarray | None = None        # (S,) int32 into light_group_names, -1 none
+    light_set_receivers: np.ndarray | None = None    # (S,O) bool objects lit (light linking)
+    light_set_blockers: np.ndarray | None = None     # (S,O) bool objects blocking (shadow linking)
+    object_visibility: np.ndarray | None = None      # (O,) int32 lightsets.OBJECT_* bits
+    light_group_names: tuple = ()
+    # lightsets.LightSets.of's cache ((rules,) once resolved; reset by validate)
+    _light_sets: tuple | None = dataclasses.field(default=None, init=False, repr=False, compare=False)
 
     # -- convenience -------------------------------------------------------
     @property
@@ -355,6 +368,12 @@ class Scene:
         if self.n_triangles == 0:
             raise SceneError("tri_vertices: the scene has no triangles")
         self._validate_objects()
+        from . import lightsets
+        try:
+            lightsets.validate(self)
+        except lightsets.LightSetError as exc:
+            raise SceneError(str(exc)) from None
+        self._light_sets = None
         m = self.mat_diffuse.shape[0]
         if m == 0:
             raise SceneError("mat_diffuse: the scene has no materials")
@@ -577,6 +596,12 @@ def save_scene(path: str | os.PathLike, scene: Scene) -> None:
         data["tri_object"] = scene.tri_object
         data["object_names"] = np.asarray(list(scene.object_names), dtype=str)
         data["object_pass_index"] = scene.object_pass_index
+    from .lightsets import SET_ARRAYS
+    for name in SET_ARRAYS:
+        if getattr(scene, name) is not None:
+            data[name] = getattr(scene, name)
+    if scene.light_group_names:
+        data["light_group_names"] = np.asarray(list(scene.light_group_names), dtype=str)
     for name, arr in scene.corner_attributes.items():
         data[CORNER_PREFIX + name] = arr
     if scene.mat_program:
@@ -690,6 +715,12 @@ def _load_checked(path) -> Scene:
             kwargs["tri_object"] = npz["tri_object"]
             kwargs["object_pass_index"] = npz["object_pass_index"]
 
+        from .lightsets import SET_ARRAYS
+        for name in SET_ARRAYS:
+            if name in npz.files:
+                kwargs[name] = npz[name]
+        if "light_group_names" in npz.files:
+            kwargs["light_group_names"] = tuple(str(s) for s in npz["light_group_names"])
         kwargs["corner_attributes"] = {k[len(CORNER_PREFIX):]: npz[k] for k in npz.files
                                        if k.startswith(CORNER_PREFIX)}
         if "mat_program" in npz.files:

@@ -140,6 +140,8 @@ class ShadingPoints:
                bump map (flipped like ``normal``); where it differs from
                ``normal`` the diffuse lobe is weighted by Cycles' bump
                shadowing term (``bump_shadowing``). None: no point is mapped.
+    object     (P,) int32 or None: the object of each point (Scene.tri_object),
+               for light linking (lightsets.py); None: every light lights it.
 
     Derived arrays are computed lazily and cached: ``mirror`` (P,3), the
     mirror direction r = 2 dot(n, wo) n - wo; ``frame_normal`` and
@@ -156,6 +158,7 @@ class ShadingPoints:
     specular: np.ndarray
     exponent: np.ndarray
     smooth_normal: np.ndarray | None = None
+    object: np.ndarray | None = None
     _mirror: np.ndarray | None = dataclasses.field(default=None, repr=False, compare=False)
     _frame_n: np.ndarray | None = dataclasses.field(default=None, repr=False, compare=False)
     _frame_r: np.ndarray | None = dataclasses.field(default=None, repr=False, compare=False)
@@ -222,7 +225,8 @@ class ShadingPoints:
         """The subset (or gather with repeats) ``idx`` (index array or
         boolean mask) as a new ShadingPoints; cached derived arrays follow."""
         out = ShadingPoints(*(getattr(self, name)[idx] for name in self._ARRAYS),
-                            smooth_normal=None if self.smooth_normal is None else self.smooth_normal[idx])
+                            smooth_normal=None if self.smooth_normal is None else self.smooth_normal[idx],
+                            object=None if self.object is None else self.object[idx])
         if self._mirror is not None:
             out._mirror = self._mirror[idx]
         if self._frame_n is not None:

@@ -108,19 +108,36 @@ def shadowed_mg(kind, points, pt, light, scene, tracer, offset_scale, timer, kno
     """Pairs pt (E,), light (E,) of one light kind. known_visible (E,) bool:
     pairs proven visible (an empty shaft: De Bodt & Dutre 2008, sec. 3.1) need no ray.
 
+    The scene's light sets (lightsets.py) apply here, for every renderer:
+    a point that does not receive a light's set gets M*G*V = 0 and no ray;
+    a set without shadows gets no ray (V = 1); a set blocked by some
+    objects only traces against those.
+
     Returns mgv (E,3) float32 = M*G*V and the point index of every traced
     shadow ray (for per-pixel ray counts)."""
+    from .lightsets import LightSets
+    rules = LightSets.of(scene)
+    ray_class = None
     with timer("shading"):
         # Rays stop 2 offsets short of the light: tfar = d - 2 offset.
         mg, wi, tfar, lit = shading.eval_mg_rays(kind, points, pt, scene, light,
                                                  np.float32(2 * offset_scale))
         if known_visible is not None:
             lit &= ~known_visible
+        if rules is not None:
+            sets = np.take(rules.set_of[kind], light)
+            receiving = rules.receiving(points, pt, sets)
+            if receiving is not None:           # (light linking)
+                mg[~receiving] = 0
+                lit &= receiving
+            if not rules.plain_shadows:
+                ray_class = np.take(rules.shadow_class, sets)
+                lit &= ray_class >= 0           # (no shadows: V = 1)
         all_lit = bool(lit.all())
         if not all_lit:
             lit = np.flatnonzero(lit)
     if not all_lit and lit.size == 0:
-        return np.zeros_like(mg), pt[:0]
+        return mg, pt[:0]
     with timer("cut_selection"):
         # Start above the surface along the (viewer-side) geometric normal.
         if all_lit:  # (most batches: no subset to gather)
@@ -129,22 +146,38 @@ def shadowed_mg(kind, points, pt, light, scene, tracer, offset_scale, timer, kno
             pl = np.take(pt, lit)
             direction = np.take(wi, lit, axis=0)
             tfar = np.take(tfar, lit)
+            if ray_class is not None:
+                ray_class = np.take(ray_class, lit)
         # ((R,3) view of the gathered rows: Embree reads strided rows as is)
         origin = np.take(_ray_origins(points, offset_scale), pl, axis=0)[:, :3]
         if kind == "directional":
             tfar[~np.isfinite(tfar)] = np.float32(1e30)
+    rows_all = None if all_lit else lit
+    if ray_class is None:
+        _shadow_rays(mg, rows_all, origin, direction, tfar, scene, tracer, offset_scale, timer)
+    else:
+        for c in np.unique(ray_class):   # (a loop over the scene's blocker sets)
+            sel = np.flatnonzero(ray_class == c)
+            rows = sel if rows_all is None else np.take(rows_all, sel)
+            _shadow_rays(mg, rows, np.take(origin, sel, axis=0), np.take(direction, sel, axis=0),
+                         np.take(tfar, sel), scene, rules.tracer_for(tracer, int(c)), offset_scale, timer)
+    return mg, pl
+
+
+def _shadow_rays(mg, rows, origin, direction, tfar, scene, tracer, offset_scale, timer):
+    """Trace the shadow rays of the pairs ``rows`` (R,) of mg (E,3) (None:
+    every pair) and scale their M*G by their visibility, in place."""
     with timer("shadow_rays"):
         blocked = tracer.occluded(origin, direction, tfar, threads=1)
     with timer("shading"):
         blocked = np.flatnonzero(blocked)
-        rows = blocked if all_lit else np.take(lit, blocked)
+        hit_rows = blocked if rows is None else np.take(rows, blocked)
         if blocked.size and has_transparency(scene):
             with timer("shadow_rays"):  # (through partly covering surfaces)
                 vis = transmittance(scene, tracer, origin[blocked], direction[blocked], tfar[blocked],
                                     offset_scale)
             for c in range(3):
-                mg[:, c][rows] *= vis
+                mg[:, c][hit_rows] *= vis
         else:
             for c in range(3):  # (a channel at a time: eval_mg's fast path is column-major)
-                mg[:, c][rows] = 0
-    return mg, pl
+                mg[:, c][hit_rows] = 0

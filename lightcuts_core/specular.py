@@ -198,7 +198,7 @@ def _scaled(points: ShadingPoints, weight: np.ndarray) -> ShadingPoints:
     w = weight.astype(np.float32)
     return ShadingPoints(points.position, points.normal, points.geo_normal, points.wo,
                          points.diffuse * w, points.specular * w, points.exponent,
-                         smooth_normal=points.smooth_normal)
+                         smooth_normal=points.smooth_normal, object=points.object)
 
 
 def _concat_points(parts: list) -> ShadingPoints:
@@ -211,7 +211,11 @@ def _concat_points(parts: list) -> ShadingPoints:
     smooth = None
     if any(p.smooth_normal is not None for p in parts):
         smooth = np.concatenate([p.normal if p.smooth_normal is None else p.smooth_normal for p in parts])
-    return ShadingPoints(*(np.concatenate([getattr(p, n) for p in parts]) for n in names), smooth_normal=smooth)
+    obj = None
+    if any(p.object is not None for p in parts):   # (-1: unknown, lit by every light)
+        obj = np.concatenate([np.full(len(p), -1, np.int32) if p.object is None else p.object for p in parts])
+    return ShadingPoints(*(np.concatenate([getattr(p, n) for p in parts]) for n in names), smooth_normal=smooth,
+                         object=obj)
 
 
 def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface_points,
@@ -245,8 +249,13 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
     point_parts, sample_parts, primary_parts = [], [], []
     rays = 0
 
+    from .lightsets import LightSets, subset_tracer
+    rules = LightSets.of(scene)
+    camera_tracer = None   # (objects the camera does not see: lightsets.OBJECT_CAMERA)
+    if rules is not None and rules.camera_mask is not None:
+        camera_tracer = subset_tracer(tracer, rules.camera_mask)
     while sample.size:
-        hits = tracer.intersect(org, dirn)
+        hits = _intersect(tracer, camera_tracer, org, dirn, straight)
         if not camera:
             rays += sample.size
         if camera:
@@ -307,6 +316,22 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
     return CameraPaths(sample=psample[order], primary=primary[order], points=points.take(order),
                        emission=emission, background=background, alpha=np.clip(1.0 - escaped, 0.0, 1.0),
                        rays=rays, camera_hit=first[0], camera_tri=first[1], camera_points=first[2])
+
+
+def _intersect(tracer, camera_tracer, org, dirn, straight):
+    """Closest hits of the wavefront's rays: camera rays and their straight
+    continuations through alpha (straight (R,) bool) through camera_tracer
+    when some objects are hidden from the camera (None: all see them)."""
+    if camera_tracer is None or not straight.any():
+        return tracer.intersect(org, dirn)
+    if straight.all():
+        return camera_tracer.intersect(org, dirn)
+    hits = tracer.intersect(org, dirn)
+    s = np.flatnonzero(straight)
+    cam = camera_tracer.intersect(org[s], dirn[s])
+    for name in ("tri", "t", "u", "v"):
+        getattr(hits, name)[s] = getattr(cam, name)
+    return hits
 
 
 def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverage, beta, direction, limits,

@@ -1,0 +1,294 @@
+"""Light sets: which shading points a light lights, what blocks its shadow
+rays and which light-group pass it adds to (Blender's light linking, shadow
+linking, Ray Visibility and light groups, as Cycles renders them).
+
+Every light belongs to one *light set*; the lights of a set share these
+rules. A Scene describes them with optional fields (absent = every light in
+one plain set that lights every point, casts shadows blocked by every
+object and adds to no light group):
+
+| field | shape | meaning |
+|---|---|---|
+| ``light_set_omni``, ``light_set_directional`` | (No,), (Nd,) int32 | the set of each light |
+| ``light_set_oriented`` | (Nr - n_vpl,) int32 | the set of each oriented light before the VPLs (VPLs: the plain set) |
+| ``light_set_flags`` | (S,) int32 | ``SET_SHADOW``: its lights cast shadows (a light's Ray Visibility > Shadow) |
+| ``light_set_group`` | (S,) int32 | its light group, an index into ``light_group_names``; -1: none |
+| ``light_set_receivers`` | (S,O) bool | the objects its lights light (light linking) |
+| ``light_set_blockers`` | (S,O) bool | the objects that block its shadow rays (shadow linking) |
+| ``object_visibility`` | (O,) int32 | ``OBJECT_CAMERA``: camera rays see it; ``OBJECT_SHADOW``: it blocks shadow rays |
+| ``light_group_names`` | tuple of G str | the light groups (their passes: ``RenderResult.light_groups``) |
+
+O is the number of objects (``Scene.object_names``; 1 without objects).
+
+The rules, applied in the places every renderer shares, so that the exact
+reference (reference.py) and both cut refinements follow them alike and
+``error = 0`` still equals the reference to float precision:
+
+- **Trees split by set** (lightforest.py): the forest builds one tree per
+  (light kind, set), so a node never mixes two sets; ``LightForest.node_set``
+  (K,) is the key of its tree.
+- **Receivers** (a per-point mask): a shading point of object o receives the
+  lights of set s iff ``receivers[s, o]``. Elsewhere M*G = 0 and no shadow
+  ray is traced (shadow.shadowed_mg), and a node's error bound is 0
+  (cuts.error_bounds; a block's bound is 0 when none of its points receives
+  it), so a cut never refines a tree its point does not receive.
+- **Shadows**: a pair's shadow ray is traced against the triangles of the
+  objects that block its set (``blockers[s] & OBJECT_SHADOW``), each distinct
+  blocker set its own Embree scene built on first use (``tracer_for``); a
+  set whose lights cast no shadows traces none (V = 1).
+- **Camera**: camera rays, and their straight continuations through alpha,
+  pass through objects without ``OBJECT_CAMERA`` (specular.py); reflected
+  and refracted rays still see them, and they still cast shadows.
+- **Light groups**: a point's radiance is split by the group of each cut
+  node (``LightForest.node_group``): the passes add up to the radiance
+  exactly. The error criterion stays Walter's on the point's total
+  estimate (one cut serves every group).
+
+The visibility grid (its sampled shadow rays see every surface) is off in
+scenes with shadow rules other than the plain one (``grid_limit``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import threading
+
+import numpy as np
+
+SET_SHADOW = 1
+OBJECT_CAMERA, OBJECT_SHADOW = 1, 2
+
+# Scene fields (name -> dtype) of the light sets, None when absent
+SET_ARRAYS = {"light_set_omni": np.int32, "light_set_oriented": np.int32, "light_set_directional": np.int32,
+              "light_set_flags": np.int32, "light_set_group": np.int32, "light_set_receivers": bool,
+              "light_set_blockers": bool, "object_visibility": np.int32}
+
+
+class LightSetError(ValueError):
+    """A light-set field of a Scene that does not fit the scene."""
+
+
+def validate(scene) -> None:
+    """Coerce and check the light-set fields of ``scene`` (LightSetError
+    naming the field). Called by Scene.validate."""
+    n_objects = max(len(scene.object_names), 1) if scene.tri_object is not None else 1
+    per_set = [scene.light_set_flags, scene.light_set_group, scene.light_set_receivers,
+               scene.light_set_blockers]
+    sizes = {np.asarray(a).shape[0] for a in per_set if a is not None}
+    if len(sizes) > 1:
+        raise LightSetError("light_set_flags/group/receivers/blockers: one row per light set, "
+                            f"got {sorted(sizes)} rows")
+    n_sets = sizes.pop() if sizes else 1
+    for name, dtype in SET_ARRAYS.items():
+        value = getattr(scene, name)
+        if value is None:
+            continue
+        try:
+            arr = np.ascontiguousarray(np.asarray(value), dtype=dtype)
+        except (TypeError, ValueError) as exc:
+            raise LightSetError(f"{name}: cannot be read as {np.dtype(dtype).name}: {exc}") from None
+        want = {"light_set_omni": (scene.n_omni,),
+                "light_set_oriented": (scene.n_oriented - int(scene.n_vpl),),
+                "light_set_directional": (scene.n_directional,),
+                "light_set_flags": (n_sets,), "light_set_group": (n_sets,),
+                "light_set_receivers": (n_sets, n_objects), "light_set_blockers": (n_sets, n_objects),
+                "object_visibility": (n_objects,)}[name]
+        if arr.shape != want:
+            raise LightSetError(f"{name}: expected shape {want}, got {arr.shape}")
+        if name.startswith("light_set_") and name[10:] in ("omni", "oriented", "directional") and arr.size \
+                and (arr.min() < 0 or arr.max() >= n_sets):
+            raise LightSetError(f"{name}: set indices must lie in [0, {n_sets})")
+        if name == "light_set_group" and arr.size and (
+                arr.min() < -1 or arr.max() >= len(scene.light_group_names)):
+            raise LightSetError(f"light_set_group: group indices must lie in [-1, "
+                                f"{len(scene.light_group_names)}) (light_group_names)")
+        setattr(scene, name, arr)
+    scene.light_group_names = tuple(str(n) for n in scene.light_group_names)
+
+
+@dataclasses.dataclass
+class LightSets:
+    """The rules of a scene's light sets, resolved (``of(scene)``). Set
+    index S (the last) is the plain set of the VPLs.
+
+    set_of       kind -> (N,) int32 the set of each light of that kind.
+    receives     (S+1, O+1) bool, or None when every set lights every object
+                 (column O, all True: points of no known object, -1).
+    shadow_class (S+1,) int32: -1 no shadow rays (V = 1), 0 the scene's
+                 tracer (every triangle blocks), c >= 1 the triangles
+                 ``blocker_masks[c - 1]`` (T,) bool.
+    group        (S+1,) int32 light group of each set, -1 none.
+    camera_mask  (T,) bool triangles camera rays see, or None (all).
+    """
+
+    set_of: dict
+    receives: np.ndarray | None
+    shadow_class: np.ndarray
+    blocker_masks: list
+    group: np.ndarray
+    camera_mask: np.ndarray | None
+    n_groups: int
+
+    @property
+    def n_sets(self) -> int:
+        return int(self.shadow_class.shape[0])
+
+    @property
+    def plain_shadows(self) -> bool:
+        """Every shadow ray of every set is blocked by every triangle."""
+        return bool(np.all(self.shadow_class == 0))
+
+    @classmethod
+    def of(cls, scene) -> "LightSets | None":
+        """The scene's rules (cached on it), or None when there are none
+        (every light lights every point, casts shadows blocked by every
+        object, no group, the camera sees every object)."""
+        cached = getattr(scene, "_light_sets", None)
+        if cached is not None:
+            return cached[0]
+        rules = cls._build(scene)
+        try:
+            scene._light_sets = (rules,)
+        except AttributeError:   # (a stand-in without the field)
+            pass
+        return rules
+
+    @classmethod
+    def _build(cls, scene):
+        if all(getattr(scene, name, None) is None for name in SET_ARRAYS):
+            return None
+        flags = scene.light_set_flags
+        n_sets = next((np.asarray(a).shape[0] for a in (flags, scene.light_set_group, scene.light_set_receivers,
+                                                         scene.light_set_blockers) if a is not None), 1)
+        n_objects = max(len(scene.object_names), 1) if scene.tri_object is not None else 1
+        plain = n_sets  # the VPLs' set
+        vpl_start = scene.n_oriented - int(scene.n_vpl)
+        set_of = {}
+        for kind, n in (("omni", scene.n_omni), ("oriented", scene.n_oriented),
+                        ("directional", scene.n_directional)):
+            given = getattr(scene, f"light_set_{kind}")
+            s = np.zeros(n, np.int32) if given is None else np.asarray(given, np.int32)
+            if kind == "oriented":
+                s = np.concatenate([s[:vpl_start], np.full(n - vpl_start, plain, np.int32)])
+            set_of[kind] = s
+        receives = None
+        if scene.light_set_receivers is not None and not np.all(scene.light_set_receivers):
+            # + the VPLs' set (every object), + a last column for points of
+            # no known object (object -1: lit by every set)
+            receives = np.ones((n_sets + 1, n_objects + 1), bool)
+            receives[:n_sets, :n_objects] = scene.light_set_receivers
+        flags = np.full(n_sets, SET_SHADOW, np.int32) if flags is None else np.asarray(flags)
+        blockers = (np.ones((n_sets, n_objects), bool) if scene.light_set_blockers is None
+                    else np.asarray(scene.light_set_blockers, bool))
+        vis = (np.full(n_objects, OBJECT_CAMERA | OBJECT_SHADOW, np.int32) if scene.object_visibility is None
+               else np.asarray(scene.object_visibility))
+        casts = (vis & OBJECT_SHADOW) != 0
+        tri_object = (np.zeros(scene.n_triangles, np.int64) if scene.tri_object is None
+                      else np.asarray(scene.tri_object, np.int64))
+        shadow_class = np.zeros(n_sets + 1, np.int32)
+        masks: list = []
+        keys: dict = {}
+        for s in range(n_sets + 1):   # (a loop over light sets, a handful)
+            if s < n_sets and not flags[s] & SET_SHADOW:
+                shadow_class[s] = -1
+                continue
+            objects = casts & (blockers[s] if s < n_sets else True)
+            if objects.all():
+                continue
+            tri_mask = objects[tri_object]
+            if not tri_mask.any():
+                shadow_class[s] = -1      # (nothing blocks it)
+                continue
+            key = np.packbits(tri_mask).tobytes()
+            if key not in keys:
+                masks.append(tri_mask)
+                keys[key] = len(masks)
+            shadow_class[s] = keys[key]
+        group = np.full(n_sets + 1, -1, np.int32)
+        if scene.light_set_group is not None:
+            group[:n_sets] = scene.light_set_group
+        camera = (vis & OBJECT_CAMERA) != 0
+        camera_mask = None if camera.all() else camera[tri_object]
+        return cls(set_of, receives, shadow_class, masks, group, camera_mask, len(scene.light_group_names))
+
+    # -- the per-point mask ------------------------------------------------
+    def receiving(self, points, pt, sets) -> np.ndarray | None:
+        """(E,) bool: point pt (E,) receives set sets (E,); None: all do
+        (no light linking, or points without objects)."""
+        obj = getattr(points, "object", None)
+        if self.receives is None or obj is None:
+            return None
+        return self.receives[sets, np.take(obj, pt)]
+
+    # -- shadow rays -------------------------------------------------------
+    def tracer_for(self, tracer, shadow_class: int):
+        """The tracer of a shadow class (>= 0): ``tracer`` itself for 0, else
+        an Embree scene of the class's blocking triangles, built on first
+        use and kept on ``tracer`` (shared by the threads of a render)."""
+        if shadow_class == 0:
+            return tracer
+        return subset_tracer(tracer, self.blocker_masks[shadow_class - 1])
+
+
+def of(scene) -> LightSets | None:
+    """LightSets.of(scene)."""
+    return LightSets.of(scene)
+
+
+def grid_limit(scene) -> str | None:
+    """Why the visibility grid (sampled shadow rays against every surface)
+    cannot serve this scene, or None: partly transparent surfaces, or
+    shadow rules other than the plain one."""
+    from .shadow import has_transparency
+    if has_transparency(scene):
+        return "the scene has partly transparent surfaces (alpha < 1), which it does not see through"
+    rules = LightSets.of(scene)
+    if rules is not None and not rules.plain_shadows:
+        return ("some lights cast no shadows or are blocked by some objects only (Ray Visibility > "
+                "Shadow, shadow linking), which its shadow rays do not know")
+    return None
+
+
+class SubsetTracer:
+    """A Tracer over some triangles of a scene (mask (T,) bool): the same
+    queries, hit triangles numbered as in the whole scene."""
+
+    def __init__(self, tracer, mask: np.ndarray):
+        from .raytrace import Tracer
+        self.index = np.flatnonzero(mask).astype(np.int32)
+        self._tracer = Tracer(tracer.tri_vertices[self.index], threads=tracer.threads)
+        self._parent = tracer
+
+    def intersect(self, origin, direction, threads=None):
+        hits = self._tracer.intersect(origin, direction, threads=threads)
+        hit = hits.tri >= 0
+        hits.tri[hit] = self.index[hits.tri[hit]]
+        self._parent.rays_traced += hits.tri.shape[0]
+        return hits
+
+    def occluded(self, origin, direction, tfar, threads=None):
+        blocked = self._tracer.occluded(origin, direction, tfar, threads=threads)
+        self._parent.rays_traced += blocked.shape[0]
+        return blocked
+
+    def close(self):
+        self._tracer.close()
+
+
+_SUBSET_LOCK = threading.Lock()
+
+
+def subset_tracer(tracer, mask: np.ndarray) -> SubsetTracer:
+    """The SubsetTracer of ``mask`` over ``tracer``'s triangles, built once
+    per tracer and mask (cached on the tracer)."""
+    key = np.packbits(mask).tobytes()
+    cache = getattr(tracer, "_subsets", None)
+    if cache is not None and key in cache:
+        return cache[key]
+    with _SUBSET_LOCK:
+        cache = getattr(tracer, "_subsets", None)
+        if cache is None:
+            cache = tracer._subsets = {}
+        if key not in cache:
+            cache[key] = SubsetTracer(tracer, mask)
+        return cache[key]
