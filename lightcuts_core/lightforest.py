@@ -21,7 +21,7 @@ import time
 import numpy as np
 
 from . import bounds as _bounds
-from .lighttree import build_light_tree
+from .lighttree import _cone_cos_float32, _cone_union, build_light_tree
 from .scene import LIGHT_KINDS
 from .shading import LUMINANCE
 
@@ -175,6 +175,79 @@ class LightForest:
         counts = cached[1]
         s = np.take(self.node_set, nodes)
         return counts[end, s] > counts[start, s]
+
+    def refit(self, scene) -> "LightForest | None":
+        """This forest's trees over ``scene``'s lights after they moved or
+        turned: the same clusters, representatives and intensities, with
+        every node's box and cone of normals computed again bottom-up from
+        its lights (a loop over tree levels). Its bounds hold for the moved
+        lights, so cuts keep Walter's criterion; only the clustering is no
+        longer the one build() would choose (the viewport's first pass after
+        a light move uses it; progressive.py). None when the scene's lights
+        differ otherwise (their number or intensities): build() then."""
+        t0 = time.perf_counter()
+        groups = ((scene.omni_position, scene.omni_intensity, None),
+                  (scene.oriented_position, scene.oriented_intensity, scene.oriented_normal),
+                  (scene.directional_direction, scene.directional_irradiance, None))
+        counts = [g[0].shape[0] for g in groups]
+        if self.n_lights != scene.n_lights or self.has_indirect != bool(scene.n_vpl):
+            return None
+        position = np.zeros((self.rep.shape[0], 3), np.float32)
+        normal = None
+        for k, (pos, intensity, nrm) in enumerate(groups):
+            leaves = np.flatnonzero(self.leaf & (self.kind == k))
+            if leaves.size != counts[k]:
+                return None
+            light = self.rep[leaves]
+            if not np.array_equal(self.intensity[leaves], np.asarray(intensity, np.float32)[light]):
+                return None
+            position[leaves] = pos[light]
+            if nrm is not None and leaves.size:
+                normal = np.zeros((self.rep.shape[0], 3))
+                n64 = np.asarray(nrm, np.float64)[light]
+                normal[leaves] = n64 / np.maximum(np.linalg.norm(n64, axis=1, keepdims=True), 1e-30)
+        bbox_min, bbox_max = position.copy(), position.copy()
+        oriented = self.kind == LIGHT_KINDS.index("oriented")
+        cone_axis, cone_cos = self.cone_axis.copy(), self.cone_cos.copy()
+        angle = np.zeros(self.rep.shape[0])
+        axis = normal
+        # Levels from the roots down, then unions from the deepest level up.
+        level = np.asarray(self.roots, np.int64)
+        levels = []
+        while level.size:
+            internal = level[self.shared[level] >= 0]
+            levels.append(internal)
+            level = np.concatenate([self.shared[internal], self.other[internal]]).astype(np.int64)
+        for internal in reversed(levels):
+            s, o = self.shared[internal], self.other[internal]
+            bbox_min[internal] = np.minimum(bbox_min[s], bbox_min[o])
+            bbox_max[internal] = np.maximum(bbox_max[s], bbox_max[o])
+            ori = internal[oriented[internal]]
+            if ori.size:
+                so, oo = self.shared[ori], self.other[ori]
+                axis[ori], angle[ori] = _cone_union(axis[so], angle[so], axis[oo], angle[oo])
+        if axis is not None:
+            ori = np.flatnonzero(oriented)
+            cone_axis[ori] = axis[ori].astype(np.float32)
+            cone_cos[ori] = np.where(self.leaf[ori], np.float32(1), _cone_cos_float32(angle[ori]))
+        omni_tree = self.omni_tree
+        if omni_tree is not None:
+            k = omni_tree.node_rep.shape[0]
+            omni_tree = dataclasses.replace(omni_tree, node_bbox_min=np.ascontiguousarray(bbox_min[:k]),
+                                            node_bbox_max=np.ascontiguousarray(bbox_max[:k]))
+        from .shading import WIDEN_SAMPLES
+        omega = getattr(scene, "directional_solid_angle", None)
+        widen = (float(omega.max()) * WIDEN_SAMPLES / (2 * np.pi)
+                 if omega is not None and omega.size else 0.0)
+        out = dataclasses.replace(
+            self, bbox_min=np.ascontiguousarray(bbox_min), bbox_max=np.ascontiguousarray(bbox_max),
+            cone_axis=np.ascontiguousarray(cone_axis), cone_cos=np.ascontiguousarray(cone_cos),
+            omni_tree=omni_tree, directional_widen=widen,
+            vpl_min_d2=float(scene.vpl_clamp) ** 2 if scene.n_vpl else 0.0)
+        # (the tables of the clusters and intensities hold as they are)
+        out._refine_tables, out._intensity64 = self._refine_tables, self._intensity64
+        out.build_seconds = time.perf_counter() - t0
+        return out
 
     @property
     def has_indirect(self) -> bool:

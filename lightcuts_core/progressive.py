@@ -11,14 +11,26 @@ thread when one is ready (the add-on asks Blender to redraw there).
 
 Any change restarts it from the coarsest pass: ``set_camera`` (the view
 moved, the region was resized), ``update_scene`` (new materials or lights:
-the BVH is kept and the light forest rebuilt only when the lights changed,
-``Renderer.update_scene``), ``update_scene(..., geometry=True)`` (the
-triangles changed: a new BVH), ``set_settings``. A pass renders in bands of
-whole tile rows (about BAND_PIXELS each, one ``Renderer.render`` call with
-``pixels``), so a change or ``stop()`` waits for at most one band's camera
-rays and the tiles running in the threads (queued tiles are dropped): a
-stop takes 0.1-0.3 s with the viewport's 32 px tiles (more on a machine
-busy with other work).
+the BVH is kept, ``Renderer.update_scene``), ``update_scene(...,
+geometry=True)`` (the triangles changed: a new BVH), ``set_settings``. When
+only lights moved, the coarse passes refine the last light forest refitted
+to them (``LightForest.refit``: the same clusters with new boxes and cones,
+milliseconds instead of a build) and the full-resolution pass a forest
+built for them.
+
+The first pass of a (re)start is made cheap: its stride is doubled until it
+has at most FIRST_PASS_PIXELS pixels (``pass_strides``) and it refines with
+an error of at least FIRST_PASS_ERROR and at most FIRST_PASS_MAX_CUT nodes,
+without indirect light (``first_pass_settings``); the later passes use the
+given settings.
+
+A pass renders in bands of whole tile rows (about BAND_PIXELS each, one
+``Renderer.render`` call with ``pixels``), through a tracer whose every ray
+batch checks for a change or ``stop()`` (``_CancellableTracer``): the tiles
+running in the threads stop at their next batch of camera or shadow rays
+(one refinement round), queued tiles are dropped. A stop or a change waits
+for that batch, a band's material evaluation at its camera hits, or a light
+forest build; the times are in docs/PERFORMANCE.md (bench_viewport.py).
 
 What the passes render with: the given ``RenderSettings`` for the last,
 full-resolution pass (its tiles are those of one whole render, so with one
@@ -29,8 +41,8 @@ visibility grid (a view-independent preprocess of seconds) is never built
 here: a session renders without it so that no preprocess delays the first
 image.
 
-``stats`` counts ``bvh_builds``, ``forest_builds``, ``passes`` and
-``restarts`` (the tests check that moving a light rebuilds no BVH).
+``stats`` counts ``bvh_builds``, ``forest_builds``, ``forest_refits``,
+``passes`` and ``restarts`` (the tests check that moving a light rebuilds no BVH).
 """
 
 from __future__ import annotations
@@ -43,6 +55,8 @@ from typing import Callable
 
 import numpy as np
 
+from .cancel import Cancelled
+from .lightforest import LightForest
 from .render import RenderSettings, Renderer
 from .scene import Scene, with_camera
 
@@ -54,6 +68,18 @@ from .scene import Scene, with_camera
 DEFAULT_STRIDES = (16, 4, 1)
 # Pixels rendered per call of Renderer.render (one band of tile rows).
 BAND_PIXELS = 1 << 15
+# The first pass of a (re)start: its stride is doubled until it has at most
+# FIRST_PASS_PIXELS pixels (a 960x540 view: stride 32, 30 x 17 pixels;
+# 480x270: 16), and it refines with at least FIRST_PASS_ERROR and at most
+# FIRST_PASS_MAX_CUT nodes, without indirect light (no VPLs to trace before
+# it). tools/bench/bench_viewport.py, the conference room at 960x540 after a
+# light move: see docs/PERFORMANCE.md. Against the same view at the
+# viewport's settings (error 0.05) its mean luminance differs by 3.8%.
+FIRST_PASS_PIXELS = 1024
+FIRST_PASS_ERROR = 0.2
+FIRST_PASS_MAX_CUT = 64
+# Light fields of a Scene (a change of one of them changes the light forest).
+_LIGHT_PREFIXES = ("omni_", "oriented_", "directional_")
 
 
 @dataclasses.dataclass
@@ -67,6 +93,55 @@ class Pass:
     generation: int     # changes (restarts) before this pass
     final: bool         # stride 1: the full-resolution image
     seconds: float      # from the (re)start to this pass
+
+
+def pass_strides(strides: tuple, width: int, height: int, first_pass_pixels: int | None) -> tuple:
+    """``strides`` for a width x height view: the first stride doubled
+    until its pass has at most first_pass_pixels pixels (None: as given),
+    the finer strides kept."""
+    first = strides[0]
+    if first_pass_pixels and len(strides) > 1:
+        while first < max(width, height) and (
+                math.ceil(width / first) * math.ceil(height / first) > first_pass_pixels):
+            first *= 2
+    return (first,) + tuple(s for s in strides[1:] if s < first)
+
+
+def first_pass_settings(settings: RenderSettings, error: float, max_cut: int) -> RenderSettings:
+    """The cheaper settings of a restart's first pass: error at least
+    ``error``, max cut at most ``max_cut``, one sample, no indirect light."""
+    return dataclasses.replace(settings, error=max(float(settings.error), float(error)),
+                               max_cut=min(int(settings.max_cut), int(max_cut)), spp=1, indirect=False)
+
+
+def lights_changed(a: Scene, b: Scene) -> bool:
+    """True when the light arrays of two scenes differ (the light forest
+    must change)."""
+    names = [f.name for f in dataclasses.fields(Scene) if f.name.startswith(_LIGHT_PREFIXES)]
+    return any(not np.array_equal(getattr(a, n), getattr(b, n)) for n in names + ["n_vpl", "vpl_clamp"])
+
+
+class _CancellableTracer:
+    """A Tracer whose queries raise cancel.Cancelled once ``cancel()`` is
+    True: every ray batch of a render (camera rays, each refinement round's
+    shadow rays) checks it, so a tile running in a thread stops at its next
+    batch instead of finishing (a stop or a change waits for one batch)."""
+
+    def __init__(self, tracer, cancel):
+        self._tracer, self._cancel = tracer, cancel
+
+    def intersect(self, *args, **kwargs):
+        if self._cancel():
+            raise Cancelled()
+        return self._tracer.intersect(*args, **kwargs)
+
+    def occluded(self, *args, **kwargs):
+        if self._cancel():
+            raise Cancelled()
+        return self._tracer.occluded(*args, **kwargs)
+
+    def __getattr__(self, name):
+        return getattr(self._tracer, name)
 
 
 def pass_camera(scene: Scene, stride: int) -> Scene:
@@ -83,11 +158,16 @@ class ProgressiveSession:
 
     def __init__(self, scene: Scene, settings: RenderSettings | None = None,
                  strides: tuple = DEFAULT_STRIDES, on_pass: Callable[[Pass], None] | None = None,
-                 renderer_factory: Callable[..., Renderer] = Renderer):
+                 renderer_factory: Callable[..., Renderer] = Renderer,
+                 first_pass_pixels: int | None = FIRST_PASS_PIXELS,
+                 first_pass_error: float = FIRST_PASS_ERROR, first_pass_max_cut: int = FIRST_PASS_MAX_CUT):
         strides = tuple(int(s) for s in strides)
         if not strides or strides[-1] != 1 or any(s < 1 for s in strides):
             raise ValueError(f"strides must be >= 1 and end with 1 (full resolution), got {strides}")
         self.strides = strides
+        self.first_pass_pixels = first_pass_pixels
+        self.first_pass_error = first_pass_error
+        self.first_pass_max_cut = first_pass_max_cut
         self.on_pass = on_pass
         self._renderer_factory = renderer_factory
         self._cv = threading.Condition()
@@ -101,7 +181,7 @@ class ProgressiveSession:
         self._stopping = False
         self._latest: Pass | None = None
         self.error: BaseException | None = None
-        self.stats = {"bvh_builds": 0, "forest_builds": 0, "passes": 0, "restarts": 0}
+        self.stats = {"bvh_builds": 0, "forest_builds": 0, "forest_refits": 0, "passes": 0, "restarts": 0}
         self._thread = threading.Thread(target=self._run, name="lightcuts-progressive", daemon=True)
 
     # -- control (any thread) --------------------------------------------------
@@ -201,6 +281,7 @@ class ProgressiveSession:
                     geometry, changed = self._geometry_dirty, self._scene_dirty
                     self._geometry_dirty = self._scene_dirty = False
                 t0 = time.perf_counter()
+                refitted = False
                 if renderer is None or geometry:
                     if renderer is not None:
                         renderer.close()
@@ -209,9 +290,18 @@ class ProgressiveSession:
                     self.stats["bvh_builds"] += 1
                     self.stats["forest_builds"] += 1
                 elif changed:
-                    if renderer.update_scene(scene):
+                    # Lights moved: the coarse passes refine the last forest
+                    # refitted to them (LightForest.refit, milliseconds);
+                    # the forest is built anew for the full-resolution pass
+                    # (_render_passes).
+                    forest = renderer.forest.refit(scene) if lights_changed(renderer.scene, scene) else None
+                    if forest is not None:
+                        renderer.update_scene(scene, forest=forest)
+                        self.stats["forest_refits"] += 1
+                        refitted = True
+                    elif renderer.update_scene(scene):
                         self.stats["forest_builds"] += 1
-                self._render_passes(renderer, scene, settings, generation, t0)
+                self._render_passes(renderer, scene, settings, generation, t0, refitted)
                 with self._cv:
                     if self._generation == generation:
                         self._rendered = generation
@@ -223,16 +313,30 @@ class ProgressiveSession:
             with self._cv:
                 self._cv.notify_all()
 
-    def _render_passes(self, renderer, scene, settings, generation, t0) -> None:
+    def _render_passes(self, renderer, scene, settings, generation, t0, refitted=False) -> None:
         cancel = lambda: self._changed(generation)  # noqa: E731
-        for index, stride in enumerate(self.strides):
+        strides = pass_strides(self.strides, scene.width, scene.height, self.first_pass_pixels)
+        for index, stride in enumerate(strides):
             if cancel():
                 return
             final = stride == 1
+            if refitted and final:
+                # The full-resolution pass: the forest build() gives these
+                # lights (it equals a render of the scene); the coarser
+                # passes refine the refitted one (a change during them
+                # waits for no build).
+                renderer.update_scene(scene, forest=LightForest.build(scene, seed=renderer.seed))
+                self.stats["forest_builds"] += 1
+                refitted = False
+                if cancel():
+                    return
             view = pass_camera(scene, stride)
             renderer.set_view(view)
             pass_settings = dataclasses.replace(
                 settings, visibility_grid=False, processes=settings.processes and final)
+            if index == 0 and not final:
+                pass_settings = first_pass_settings(pass_settings, self.first_pass_error,
+                                                    self.first_pass_max_cut)
             image = self._render_bands(renderer, view, pass_settings, cancel)
             if image is None or cancel():
                 return
@@ -255,12 +359,19 @@ class ProgressiveSession:
         w, h, ts = view.width, view.height, settings.tile_size
         rows = max(ts, (BAND_PIXELS // max(w, 1)) // ts * ts)
         image = np.zeros((h, w, 4), np.float32)
-        for y0 in range(0, h, rows):
-            y1 = min(h, y0 + rows)
-            ys, xs = np.divmod(np.arange(y0 * w, y1 * w, dtype=np.int64), w)
-            result = renderer.render(settings, cancel=cancel, pixels=np.stack([xs, ys], axis=1))
-            if result.cancelled or cancel():
-                return None
-            image[y0:y1, :, :3] = result.radiance[y0:y1]
-            image[y0:y1, :, 3] = result.alpha[y0:y1]
+        tracer = renderer.tracer
+        renderer.tracer = _CancellableTracer(tracer, cancel)
+        try:
+            for y0 in range(0, h, rows):
+                y1 = min(h, y0 + rows)
+                ys, xs = np.divmod(np.arange(y0 * w, y1 * w, dtype=np.int64), w)
+                result = renderer.render(settings, cancel=cancel, pixels=np.stack([xs, ys], axis=1))
+                if result.cancelled or cancel():
+                    return None
+                image[y0:y1, :, :3] = result.radiance[y0:y1]
+                image[y0:y1, :, 3] = result.alpha[y0:y1]
+        except Cancelled:
+            return None
+        finally:
+            renderer.tracer = tracer
         return image

@@ -323,11 +323,13 @@ class Renderer:
             setup.scene = with_camera(setup.scene, camera)
         self.scene = self._setups[None].scene
 
-    def update_scene(self, scene: Scene) -> bool:
+    def update_scene(self, scene: Scene, forest: LightForest | None = None) -> bool:
         """The same triangles with new materials and/or lights. The BVH is
-        kept; the light forest is rebuilt only when the lights changed; the
-        VPLs and the preprocesses (they depend on both) are dropped.
-        Returns True when the forest was rebuilt."""
+        kept; the light forest is rebuilt only when the lights changed (or
+        is ``forest``, built by the caller for ``scene``'s lights: the
+        viewport's refitted trees, LightForest.refit); the VPLs and the
+        preprocesses (they depend on both) are dropped. Returns True when
+        the forest changed."""
         scene = scene.validate()
         if not np.array_equal(scene.tri_vertices, self.scene.tri_vertices):
             raise ValueError("Renderer.update_scene keeps the BVH: the triangles must not change "
@@ -335,7 +337,9 @@ class Renderer:
         lights = [f.name for f in dataclasses.fields(Scene)
                   if f.name.startswith(("omni_", "oriented_", "directional_", "light_set_"))] + ["n_vpl", "vpl_clamp"]
         changed = any(not np.array_equal(getattr(scene, f), getattr(self.scene, f)) for f in lights)
-        if changed:
+        if forest is not None:
+            self.forest, changed = forest, True
+        elif changed:
             with PhaseTimer(self.timings)("tree_build"):
                 self.forest = LightForest.build(scene, seed=self.seed)
         self.scene = scene

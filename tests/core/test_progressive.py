@@ -10,7 +10,9 @@ import pytest
 
 from lightcuts_core import testscenes
 from lightcuts_core.camera import generate_rays, look_at, matrix_rays
-from lightcuts_core.progressive import ProgressiveSession, pass_camera
+from lightcuts_core import progressive
+from lightcuts_core.lightforest import LightForest
+from lightcuts_core.progressive import ProgressiveSession, first_pass_settings, pass_camera, pass_strides
 from lightcuts_core.render import RenderSettings, Renderer, render
 from lightcuts_core.scene import Scene, SceneError, load_scene, save_scene
 
@@ -134,9 +136,12 @@ def test_passes_coarse_to_fine_final_equals_render(room):
     ref = render(room, dataclasses.replace(SETTINGS, visibility_grid=False))
     np.testing.assert_array_equal(final.image[..., :3], ref.radiance)
     np.testing.assert_array_equal(final.image[..., 3], ref.alpha)
-    # each pass is the exact image of its coarser view ...
+    # each pass is the exact image of its coarser view (the first with the
+    # first pass's cheaper settings) ...
+    first = first_pass_settings(SETTINGS, progressive.FIRST_PASS_ERROR, progressive.FIRST_PASS_MAX_CUT)
+    assert first.error == pytest.approx(0.2) and first.max_cut == 64
     for p in passes[:-1]:
-        coarse = render(pass_camera(room, p.stride), SETTINGS)
+        coarse = render(pass_camera(room, p.stride), first if p.index == 0 else SETTINGS)
         np.testing.assert_allclose(p.image[..., :3], coarse.radiance, rtol=1e-5, atol=1e-7)
     # ... and each comes closer to the final image (shown scaled up to the view)
     lum = lambda img: img[..., :3] @ np.array([0.2126, 0.7152, 0.0722])  # noqa: E731
@@ -158,6 +163,8 @@ def test_light_move_restarts_without_bvh(room):
         session.update_scene(moved)
         final = session.wait(timeout=120)
         assert final is not None and final.generation == 1
+        # the first pass refined the refitted forest, the others a new one
+        assert session.stats["forest_refits"] == 1
         assert session.stats["bvh_builds"] == 1 and session.stats["forest_builds"] == 2
         np.testing.assert_array_equal(final.image[..., :3], render(moved, SETTINGS).radiance)
         # a material edit: neither the BVH nor the forest is rebuilt
@@ -196,19 +203,51 @@ def test_camera_change_restarts(room):
         assert session.stop(timeout=5)
 
 
-def test_stop_within_a_tile():
+class _CountingTracer:
+    """A Tracer recording when each of its ray batches starts."""
+
+    def __init__(self, tracer):
+        self._tracer, self.starts = tracer, []
+
+    def intersect(self, *args, **kwargs):
+        self.starts.append(time.perf_counter())
+        return self._tracer.intersect(*args, **kwargs)
+
+    def occluded(self, *args, **kwargs):
+        self.starts.append(time.perf_counter())
+        return self._tracer.occluded(*args, **kwargs)
+
+    def __getattr__(self, name):
+        return getattr(self._tracer, name)
+
+
+def test_stop_within_a_ray_batch():
+    """A stop ends the session at the running tiles' next ray batch: no
+    batch starts after the stop request but those already checked (at most
+    one per thread), whatever the machine's load; the stop's time is a
+    benchmark figure (tools/bench/bench_viewport.py --stop)."""
     big = testscenes.room_with_point_lights(200, 320, 240)
-    session = ProgressiveSession(big, SETTINGS, strides=(16, 1)).start()
+    tracers = []
+
+    def factory(*args, **kwargs):
+        r = Renderer(*args, **kwargs)
+        r.tracer = _CountingTracer(r.tracer)
+        tracers.append(r.tracer)
+        return r
+
+    session = ProgressiveSession(big, SETTINGS, strides=(16, 1), renderer_factory=factory).start()
     first = session.wait(lambda p: True, timeout=120)
     assert first is not None and first.stride == 16
-    time.sleep(0.2)  # inside the full-resolution pass
+    n0 = len(tracers[0].starts)
+    deadline = time.monotonic() + 60   # inside the full-resolution pass's tiles
+    while len(tracers[0].starts) < n0 + 20 and time.monotonic() < deadline:
+        time.sleep(0.01)
     assert session.alive and session.latest.stride == 16
-    t0 = time.perf_counter()
-    assert session.stop(timeout=2.0)
-    # The thread waits for the tiles running in its 2 threads: 0.1-0.3 s on a
-    # machine at load ~10, up to 0.6 s at load 17-27 (five developers' test
-    # suites on 2 cores); the pass itself would take > 10 s.
-    assert time.perf_counter() - t0 < 1.0
+    t_stop = time.perf_counter()
+    assert session.stop(timeout=60)
+    late = [t for t in tracers[0].starts if t > t_stop]
+    assert len(late) <= SETTINGS.threads, late
+    assert session.error is None and session.stats["passes"] == 1   # (the full pass alone: > 10 s)
 
 
 def test_change_while_rendering_cancels_the_pass():
@@ -226,6 +265,64 @@ def test_change_while_rendering_cancels_the_pass():
         assert session.stats["passes"] == 2  # the old full-resolution pass never finished
     finally:
         assert session.stop(timeout=5)
+
+
+def test_first_pass_stride_follows_the_view_size():
+    assert pass_strides((16, 4, 1), 960, 540, 1024) == (32, 4, 1)    # 30 x 17 pixels
+    assert pass_strides((16, 4, 1), 480, 270, 1024) == (16, 4, 1)    # 30 x 17
+    assert pass_strides((8, 4, 2, 1), 48, 36, 1024) == (8, 4, 2, 1)
+    assert pass_strides((2, 1), 4000, 4000, 1024) == (128, 1)
+    assert pass_strides((16, 4, 1), 960, 540, None) == (16, 4, 1)
+    assert pass_strides((1,), 960, 540, 1024) == (1,)
+
+
+@pytest.mark.parametrize("make", [
+    lambda: testscenes.room_with_point_lights(60, 24, 18, seed=5),
+    lambda: testscenes.room_with_mixed_lights(40, 40, 8, 16, 24, 18)])
+def test_refitted_forest_bounds_the_moved_lights(make):
+    """LightForest.refit: every node's box and cone hold its moved lights,
+    and Lightcuts on it at error 0 equals the exact reference."""
+    scene = make()
+    rng = np.random.default_rng(2)
+    forest = LightForest.build(scene)
+    moved = dataclasses.replace(
+        scene, omni_position=(scene.omni_position + rng.uniform(-0.4, 0.4, scene.omni_position.shape)
+                              ).astype(np.float32),
+        oriented_position=(scene.oriented_position + rng.uniform(-0.4, 0.4, scene.oriented_position.shape)
+                           ).astype(np.float32))
+    refit = forest.refit(moved)
+    assert refit is not None
+    np.testing.assert_array_equal(refit.rep, forest.rep)
+    # every light lies in the box (and cone) of each node above it
+    kinds = [(moved.omni_position, None), (moved.oriented_position, moved.oriented_normal),
+             (moved.directional_direction, None)]
+    leaves = np.flatnonzero(refit.leaf)
+    node = leaves.copy()
+    pos = np.concatenate([kinds[k][0][r][None] for k, r in zip(refit.kind[leaves], refit.rep[leaves])])
+    parent = np.full(refit.rep.shape[0], -1)
+    internal = np.flatnonzero(~refit.leaf)
+    parent[refit.shared[internal]] = internal
+    parent[refit.other[internal]] = internal
+    while (node >= 0).any():
+        on = node >= 0
+        assert np.all(refit.bbox_min[node[on]] <= pos[on]) and np.all(pos[on] <= refit.bbox_max[node[on]])
+        ori = on & (refit.kind[np.maximum(node, 0)] == 1)
+        if ori.any():
+            nrm = np.concatenate([moved.oriented_normal[r][None] for r in refit.rep[leaves[ori]]])
+            cos = (nrm * refit.cone_axis[node[ori]]).sum(1)
+            assert np.all(cos >= refit.cone_cos[node[ori]] - 1e-6)
+        node = np.where(on, parent[np.maximum(node, 0)], -1)
+    r = Renderer(scene, threads=1)
+    try:
+        r.update_scene(moved, forest=refit)
+        got = r.render(dataclasses.replace(SETTINGS, error=0.0, threads=1))
+        ref = r.render(dataclasses.replace(SETTINGS, reference=True, threads=1))
+    finally:
+        r.close()
+    np.testing.assert_allclose(got.radiance, ref.radiance, rtol=2e-4, atol=1e-6)
+    # other intensities: no refit
+    brighter = dataclasses.replace(moved, omni_intensity=moved.omni_intensity * np.float32(2))
+    assert scene.n_omni == 0 or forest.refit(brighter) is None
 
 
 def test_bad_strides():
