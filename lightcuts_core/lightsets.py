@@ -244,8 +244,8 @@ def grid_limit(scene) -> str | None:
         return "the scene has partly transparent surfaces (alpha < 1), which it does not see through"
     rules = LightSets.of(scene)
     if rules is not None and not rules.plain_shadows:
-        return ("some lights cast no shadows or are blocked by some objects only (Ray Visibility > "
-                "Shadow, shadow linking), which its shadow rays do not know")
+        return ("some lights cast no shadows, or some objects block no shadows or only some lights' "
+                "(shadow settings and shadow linking), which its shadow rays do not know")
     return None
 
 

@@ -17,8 +17,11 @@ Common to every type
 - A light whose power or colour is zero or negative is skipped with a warning
   naming it (Cycles would subtract light for a negative power; the core
   cannot, and a zero light is useless). Cycles portals (area lights with
-  ``cycles.is_portal``) emit nothing and are skipped; a light with shadows
-  off still casts them here (warning).
+  ``cycles.is_portal``) emit nothing and are skipped. Its shadows (Cast
+  Shadow, Ray Visibility > Shadow), light and shadow linking and light group
+  become its light set (linking.py): ``arrays["keys_<kind>"]`` (N,) int32
+  per exported light of that kind, an index into ``arrays["light_keys"]``
+  (a list of ``linking.LightKey``).
 
 Point (``omni_*``, cos_half = -2, i.e. no cone)
 - I = colour * P / (4 pi) W/sr                   measured ratio 0.99997
@@ -195,8 +198,13 @@ def export_lights(depsgraph, light_budget: int, seed: int):
     ``oriented_*`` and ``directional_*`` field of Scene (float32, empty groups
     shaped (0,3) / (0,)); ``warnings`` are messages naming the light.
     """
+    try:
+        from .linking import light_key
+    except ImportError:   # (this module loaded alone: tests/data/check_units.py)
+        def light_key(ob):
+            return None
     warnings: list[str] = []
-    omni = []          # (position, intensity, axis, cos_half, blend)
+    omni = []          # (position, intensity, axis, cos_half, blend, key)
     areas = []         # dicts
     suns = []          # dicts
     for inst in depsgraph.object_instances:
@@ -230,8 +238,7 @@ def export_lights(depsgraph, light_budget: int, seed: int):
         w = _node_warning(light, name)
         if w:
             warnings.append(w)
-        if not getattr(light, "use_shadow", True):
-            warnings.append(f"Light {name}: 'Cast Shadow' is off, but Lightcuts always traces its shadows")
+        key = light_key(ob)
         normalize = bool(getattr(light, "normalize", True))
         position = matrix[:3, 3].copy()
         kind = light.type
@@ -246,7 +253,7 @@ def export_lights(depsgraph, light_budget: int, seed: int):
                     warnings.append(f"Light {name}: Soft Falloff (the dimmer near field of a sphere light) "
                                     "is not modelled; rendered as a sphere light without it")
                 radiance = intensity / (math.pi * radius * radius)       # far field I = L pi r^2
-                areas.append(dict(name=name, center=position, radius=radius, shape="SPHERE",
+                areas.append(dict(name=name, center=position, radius=radius, shape="SPHERE", key=key,
                                   radiance=radiance,
                                   weight=float(LUMINANCE64 @ radiance) * math.pi * 4 * math.pi * radius ** 2))
                 continue
@@ -263,9 +270,9 @@ def export_lights(depsgraph, light_budget: int, seed: int):
                 blend = min(max(float(light.spot_blend), 0.0), 1.0)
                 if getattr(light, "use_square", False):
                     warnings.append(f"Light {name}: square spot approximated by a round cone")
-                omni.append((position, intensity, axis, cos_half, blend))
+                omni.append((position, intensity, axis, cos_half, blend, key))
             else:
-                omni.append((position, intensity, np.array([0.0, 0.0, -1.0]), -2.0, 0.0))
+                omni.append((position, intensity, np.array([0.0, 0.0, -1.0]), -2.0, 0.0, key))
         elif kind == "AREA":
             shape = light.shape
             if shape not in AREA_SHAPES:
@@ -290,7 +297,7 @@ def export_lights(depsgraph, light_budget: int, seed: int):
                        | (AREA_GLOSSY if getattr(ob, "visible_glossy", True) else 0)
                        | (AREA_TRANSMISSION if getattr(ob, "visible_transmission", True) else 0))
             areas.append(dict(name=name, center=position, normal=normal, u_axis=u_axis, v_axis=v_axis,
-                              seen_by=seen_by,
+                              seen_by=seen_by, key=key,
                               size_u=size_u, size_v=size_v, shape=shape, radiance=radiance,
                               weight=float(LUMINANCE64 @ radiance) * math.pi * area))
         elif kind == "SUN":
@@ -305,7 +312,7 @@ def export_lights(depsgraph, light_budget: int, seed: int):
                 irradiance = irradiance * math.pi * math.sin(half) ** 2
             if angle > 0:
                 irradiance = irradiance / (0.5 * (1.0 + math.cos(half)))   # 1/mean(cos) over the cap
-            suns.append(dict(name=name, direction=direction, angle=angle, irradiance=irradiance))
+            suns.append(dict(name=name, direction=direction, angle=angle, irradiance=irradiance, key=key))
         else:
             warnings.append(f"Light {name}: unsupported light type {kind!r}, skipped")
 
@@ -328,6 +335,15 @@ def export_lights(depsgraph, light_budget: int, seed: int):
 
     # -- conversion -------------------------------------------------------------
     arrays = empty_light_arrays()
+    keys = {}   # LightKey -> index in arrays["light_keys"]
+
+    def key_index(items):
+        return np.array([keys.setdefault(item["key"] if isinstance(item, dict) else item[5], len(keys))
+                         for item in items], np.int32)
+
+    arrays["keys_omni"] = key_index(omni)
+    arrays["keys_oriented"] = np.zeros(0, np.int32)
+    arrays["keys_directional"] = np.zeros(0, np.int32)
     if omni:
         arrays["omni_position"] = np.array([o[0] for o in omni], np.float32)
         arrays["omni_intensity"] = np.array([o[1] for o in omni], np.float32)
@@ -340,6 +356,7 @@ def export_lights(depsgraph, light_budget: int, seed: int):
                  if a["shape"] == "SPHERE" else conversions.area_light_to_oriented(
             a["center"], a["normal"], a["u_axis"], a["size_u"], a["size_v"], a["shape"],
             a["radiance"], int(n), _seed_for(seed, i)) for i, (a, n) in enumerate(zip(areas, counts_area))]
+        arrays["keys_oriented"] = np.repeat(key_index(areas), [p[0].shape[0] for p in parts]).astype(np.int32)
         for key, k in (("oriented_position", 0), ("oriented_normal", 1), ("oriented_intensity", 2)):
             arrays[key] = np.ascontiguousarray(np.concatenate([p[k] for p in parts]), np.float32)
     flat = [a for a in areas if a["shape"] != "SPHERE"]   # (sphere lights: not drawn)
@@ -364,6 +381,8 @@ def export_lights(depsgraph, light_budget: int, seed: int):
             solid_angles.append(np.full(parts[-1][0].shape[0],
                                         conversions.sun_sample_solid_angle(s["angle"], n), np.float32))
         arrays["directional_solid_angle"] = np.concatenate(solid_angles).astype(np.float32)
+        arrays["keys_directional"] = np.repeat(key_index(suns), [p[0].shape[0] for p in parts]).astype(np.int32)
         arrays["directional_direction"] = np.ascontiguousarray(np.concatenate([p[0] for p in parts]), np.float32)
         arrays["directional_irradiance"] = np.ascontiguousarray(np.concatenate([p[1] for p in parts]), np.float32)
+    arrays["light_keys"] = list(keys)
     return arrays, warnings

@@ -143,6 +143,28 @@ def _export_scene(depsgraph, settings, width, height, warnings, camera_object=No
         np.asarray((arr or {}).get("directional_solid_angle", np.zeros(part["directional_direction"].shape[0])),
                    np.float32) for arr, part in ((light_arrays, lights_dir), (world_arrays, world_dir))])
 
+    # light sets (linking.py): the lights' keys (emitters: plain; the
+    # world's lights: its light group) and the objects' Ray Visibility
+    from . import linking
+    key_list = list(light_arrays.get("light_keys", []))
+    world_key = linking.LightKey(group=str(getattr(scene.world, "lightgroup", "") or "")) \
+        if scene.world is not None else linking.PLAIN
+    extra = {linking.PLAIN: None, world_key: None}
+    for k in extra:
+        if k not in key_list:
+            key_list.append(k)
+    n_emit = int(emitters["oriented_position"].shape[0])
+    n_world = int(world_dir["directional_direction"].shape[0])
+    key_index = {
+        "omni": light_arrays.get("keys_omni", np.zeros(0, np.int32)),
+        "oriented": np.concatenate([light_arrays.get("keys_oriented", np.zeros(0, np.int32)),
+                                    np.full(n_emit, key_list.index(linking.PLAIN), np.int32)]),
+        "directional": np.concatenate([light_arrays.get("keys_directional", np.zeros(0, np.int32)),
+                                       np.full(n_world, key_list.index(world_key), np.int32)])}
+    flags = {ob.name: linking.object_flags(ob) for ob in objects if ob.type in GEOMETRY_TYPES}
+    groups = [g.name for g in getattr(depsgraph.view_layer, "lightgroups", ())]
+    set_fields = linking.resolve(key_list, key_index, meshes.object_names, flags, groups)
+
     lc_scene = Scene(
         tri_vertices=meshes.tri_vertices,
         tri_normals=meshes.tri_normals,
@@ -162,6 +184,7 @@ def _export_scene(depsgraph, settings, width, height, warnings, camera_object=No
         corner_attributes=meshes.attributes,
         **camera_fields,
         **fields,
+        **set_fields,
     )
     if lc_scene.n_lights == 0:
         detail = f" ('{zero[0]}' has zero or negative power)" if zero else ""

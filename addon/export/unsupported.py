@@ -13,13 +13,16 @@ change a Cycles render are named:
 - view layer: light groups, and Blender passes switched on that the engine
   does not produce (the passes it writes are listed in ``passes.py``);
   collections set to Holdout or Indirect Only.
-- objects: Holdout, Shadow Catcher, light linking (receiver collection) and
-  shadow linking (blocker collection), light group membership, Ray
-  Visibility (Camera, Shadow and Glossy / Transmission off; Diffuse off with
-  indirect light on, as diffuse rays exist only then), hair particle
-  systems; lights: Ray Visibility Camera on (Lightcuts never draws a light
-  seen by the camera), Diffuse or Glossy off (they still light those
-  surfaces).
+- objects: Holdout, Shadow Catcher, light linking and shadow linking of
+  emissive objects (those of lights are honoured: linking.py; with indirect
+  light on, a light's linking applies to its direct light only), light
+  group membership, Ray Visibility (Glossy / Transmission / Volume Scatter
+  off; Diffuse off with indirect light on, as diffuse rays exist only then;
+  Camera and Shadow are honoured), hair particle systems; lights: Ray
+  Visibility Camera on (Lightcuts never draws a light seen by the camera),
+  Diffuse, Glossy, Transmission or Volume Scatter off (they still light
+  those surfaces; Cast Shadow is honoured, and Ray Visibility > Shadow of a
+  light changes nothing in Cycles either).
 - materials: a Volume or Displacement input connected on the Material
   Output; the world: a Volume input connected, a light group.
 
@@ -65,14 +68,15 @@ UNSUPPORTED_CYCLES_PASSES = (
 # Object Ray Visibility flags whose "off" Lightcuts does not honour, with what
 # happens instead. Diffuse only matters with indirect light (see below).
 _GEOMETRY_VISIBILITY = (
-    ("visible_camera", "Camera", "the camera sees it"),
-    ("visible_shadow", "Shadow", "it casts shadows"),
     ("visible_glossy", "Glossy", "reflections see it"),
     ("visible_transmission", "Transmission", "refractions see it"),
+    ("visible_volume_scatter", "Volume Scatter", "it is rendered as usual"),
 )
 _LIGHT_VISIBILITY = (
     ("visible_diffuse", "Diffuse", "it still lights diffuse surfaces"),
     ("visible_glossy", "Glossy", "it still makes glossy highlights"),
+    ("visible_transmission", "Transmission", "it is rendered as usual"),
+    ("visible_volume_scatter", "Volume Scatter", "it is rendered as usual"),
 )
 
 
@@ -157,7 +161,11 @@ def _object_settings(ob, indirect: bool, warnings):
     if not is_light and getattr(ob, "is_shadow_catcher", False):
         warnings.append(f"{what} '{name}': Shadow Catcher is not supported; rendered as a normal object")
     linking = getattr(ob, "light_linking", None)
-    if linking is not None:
+    if linking is not None and is_light and indirect and (
+            linking.receiver_collection is not None or linking.blocker_collection is not None):
+        warnings.append(f"Light '{name}': its light and shadow linking apply to its direct light; the "
+                        "indirect light (virtual point lights) reaches and is blocked by every object")
+    if linking is not None and not is_light:
         if linking.receiver_collection is not None:
             warnings.append(f"{what} '{name}': light linking (receiver collection "
                             f"'{linking.receiver_collection.name}') is not supported; it lights every object")

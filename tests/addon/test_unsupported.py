@@ -33,26 +33,28 @@ def _set_catcher(scene):
     return ("Box", "Shadow Catcher")
 
 
-def _set_light_linking(scene):
+def _set_object_linking(scene):
+    # (the light and shadow linking of lights are honoured: test_linking_cycles.py)
+    coll = _collection(scene, "Receivers")
+    bpy.data.objects["Box"].light_linking.receiver_collection = coll
+    return ("Box", "light linking", "Receivers")
+
+
+def _set_linking_indirect(scene):
     coll = _collection(scene, "Receivers")
     bpy.data.objects["Light"].light_linking.receiver_collection = coll
-    return ("Light", "light linking", "Receivers")
+    scene.lightcuts.use_indirect = True
+    return ("Light", "linking", "direct light")
 
 
-def _set_shadow_linking(scene):
-    coll = _collection(scene, "Blockers")
-    bpy.data.objects["Light"].light_linking.blocker_collection = coll
-    return ("Light", "shadow linking", "Blockers")
+def _set_volume_visibility(scene):
+    bpy.data.objects["Box"].visible_volume_scatter = False
+    return ("Box", "Volume Scatter")
 
 
-def _set_camera_visibility(scene):
-    bpy.data.objects["Box"].visible_camera = False
-    return ("Box", "Camera")
-
-
-def _set_shadow_visibility(scene):
-    bpy.data.objects["Box"].visible_shadow = False
-    return ("Box", "Shadow")
+def _set_light_transmission_visibility(scene):
+    bpy.data.objects["Light"].visible_transmission = False
+    return ("Light", "Transmission")
 
 
 def _set_glossy_visibility(scene):
@@ -169,8 +171,8 @@ def _set_shadow_catcher_pass(scene):
 
 
 KINDS = {f.__name__[5:]: f for f in (
-    _set_holdout, _set_catcher, _set_light_linking, _set_shadow_linking, _set_camera_visibility,
-    _set_shadow_visibility, _set_glossy_visibility, _set_light_diffuse_visibility, _set_light_seen,
+    _set_holdout, _set_catcher, _set_object_linking, _set_linking_indirect, _set_volume_visibility,
+    _set_light_transmission_visibility, _set_glossy_visibility, _set_light_diffuse_visibility, _set_light_seen,
     _set_diffuse_visibility_indirect, _set_light_group, _set_view_layer_light_groups, _set_motion_blur,
     _set_dof_ratio, _set_panoramic, _set_collection_holdout, _set_volume_material, _set_world_volume,
     _set_displacement, _set_hair, _set_volume_object, _set_pass_vector, _set_shadow_catcher_pass)}
@@ -178,6 +180,19 @@ KINDS = {f.__name__[5:]: f for f in (
 
 def test_plain_scene_has_no_warnings(empty_scene):
     basic_scene(empty_scene)
+    assert _warnings(empty_scene) == []
+
+
+def test_honoured_settings_give_no_warning(empty_scene):
+    """Ray Visibility Camera / Shadow of objects, Shadow of lights, light
+    and shadow linking of lights are honoured (lightcuts_core.lightsets)."""
+    basic_scene(empty_scene)
+    box, light = bpy.data.objects["Box"], bpy.data.objects["Light"]
+    box.visible_camera = False
+    box.visible_shadow = False
+    light.visible_shadow = False
+    light.light_linking.receiver_collection = _collection(empty_scene, "Receivers", box)
+    light.light_linking.blocker_collection = _collection(empty_scene, "Blockers")
     assert _warnings(empty_scene) == []
 
 

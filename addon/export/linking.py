@@ -1,0 +1,135 @@
+"""Blender's per-light and per-object rules -> the light sets of
+``lightcuts_core.lightsets`` (the Scene's ``light_set_*`` and
+``object_visibility`` fields), as Cycles 5.0 renders them:
+
+- a light's **Cast Shadow** (``light.use_shadow``) off: its shadow rays
+  are skipped. (Its object's Ray Visibility > Shadow, ``visible_shadow``,
+  changes nothing in Cycles 5.0.1, measured on the matched scene: with it
+  off the image equals the plain one to 0.02%; so here too.)
+- an object's **Ray Visibility > Camera** off: camera rays (and their
+  straight continuations through alpha) pass through it, it still casts
+  shadows and is seen in mirrors; **Shadow** off: it blocks no shadow ray;
+- **light linking** (``light_linking.receiver_collection``) and **shadow
+  linking** (``blocker_collection``): the objects a light lights / that
+  block its shadow rays. Each object or child collection of the collection
+  is Included or Excluded (its link state); with any Included, only those
+  (less the Excluded ones) take part, else every object but the Excluded;
+- **light groups** (``object.lightgroup``, ``world.lightgroup``, listed in
+  the view layer's Light Groups): a light adds to its group's pass,
+  Combined_<group>. A group not listed in the view layer writes no pass.
+
+A light's rules are a ``LightKey``; lights with the same key share a set
+(``resolve``). Rules Lightcuts does not honour stay warnings
+(``unsupported.py``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+
+@dataclasses.dataclass(frozen=True)
+class Members:
+    """A linking collection's objects: included and excluded names."""
+
+    included: frozenset
+    excluded: frozenset
+
+    def mask(self, object_names) -> np.ndarray:
+        """(O,) bool: the objects ``object_names`` that take part."""
+        names = list(object_names)
+        if self.included:
+            return np.array([n in self.included and n not in self.excluded for n in names], bool)
+        return np.array([n not in self.excluded for n in names], bool)
+
+
+@dataclasses.dataclass(frozen=True)
+class LightKey:
+    """The rules of one light: casts shadows, its light group ('' none),
+    its receivers and blockers (Members, None: every object)."""
+
+    shadow: bool = True
+    group: str = ""
+    receivers: Members | None = None
+    blockers: Members | None = None
+
+
+PLAIN = LightKey()
+
+
+def collection_members(collection) -> Members:
+    """The included / excluded object names of a linking collection (its
+    objects and, recursively, the objects of its child collections, each
+    with the link state of the item that brings it in)."""
+    included, excluded = set(), set()
+
+    def add(names, state):
+        (excluded if state == 'EXCLUDE' else included).update(names)
+
+    def objects_of(coll):
+        return {ob.name for ob in coll.all_objects}
+
+    for ob, item in zip(collection.objects, collection.collection_objects):
+        add({ob.name}, item.light_linking.link_state)
+    for child, item in zip(collection.children, collection.collection_children):
+        add(objects_of(child), item.light_linking.link_state)
+    return Members(frozenset(included), frozenset(excluded))
+
+
+def light_key(ob) -> LightKey:
+    """The LightKey of a light object (its original: the evaluated copy
+    drops the light group)."""
+    ob = getattr(ob, "original", None) or ob
+    light = ob.data
+    shadow = bool(getattr(light, "use_shadow", True))
+    linking = getattr(ob, "light_linking", None)
+    receivers = blockers = None
+    if linking is not None:
+        if linking.receiver_collection is not None:
+            receivers = collection_members(linking.receiver_collection)
+        if linking.blocker_collection is not None:
+            blockers = collection_members(linking.blocker_collection)
+    return LightKey(shadow, str(getattr(ob, "lightgroup", "") or ""), receivers, blockers)
+
+
+def object_flags(ob) -> int:
+    """lightsets.OBJECT_* bits of a geometry object's Ray Visibility."""
+    from lightcuts_core.lightsets import OBJECT_CAMERA, OBJECT_SHADOW
+    ob = getattr(ob, "original", None) or ob
+    return ((OBJECT_CAMERA if getattr(ob, "visible_camera", True) else 0)
+            | (OBJECT_SHADOW if getattr(ob, "visible_shadow", True) else 0))
+
+
+def resolve(key_list, key_index: dict, object_names, object_flags_by_name: dict, group_names) -> dict:
+    """The Scene's light-set fields: key_list the LightKeys, key_index kind
+    -> (N,) int32 the key of each light of that kind (an index into
+    key_list), object_names the exported objects (O), object_flags_by_name
+    name -> OBJECT_* bits, group_names the view layer's light groups. {}
+    when every rule is the plain one."""
+    from lightcuts_core.lightsets import OBJECT_CAMERA, OBJECT_SHADOW, SET_SHADOW
+    names = tuple(object_names)
+    groups = tuple(group_names)
+    vis = np.array([object_flags_by_name.get(n, OBJECT_CAMERA | OBJECT_SHADOW) for n in names], np.int32)
+    # (a group with no pass is no group); equal keys share a set
+    used = [dataclasses.replace(k, group=k.group if k.group in groups else "") for k in key_list]
+    distinct = list(dict.fromkeys(used)) or [PLAIN]
+    if distinct == [PLAIN] and np.all(vis == OBJECT_CAMERA | OBJECT_SHADOW):
+        return {}
+    to_set = np.array([distinct.index(k) for k in used] or [0], np.int32)
+    n_obj = max(len(names), 1)
+    out = {f"light_set_{kind}": to_set[np.asarray(idx, np.int64)].astype(np.int32) if len(idx)
+           else np.zeros(0, np.int32) for kind, idx in key_index.items()}
+    out["light_set_flags"] = np.array([SET_SHADOW if k.shadow else 0 for k in distinct], np.int32)
+    out["light_set_group"] = np.array([groups.index(k.group) if k.group else -1 for k in distinct], np.int32)
+    if any(k.receivers is not None for k in distinct):
+        out["light_set_receivers"] = np.stack([np.ones(n_obj, bool) if k.receivers is None
+                                               else k.receivers.mask(names) for k in distinct])
+    if any(k.blockers is not None for k in distinct):
+        out["light_set_blockers"] = np.stack([np.ones(n_obj, bool) if k.blockers is None
+                                              else k.blockers.mask(names) for k in distinct])
+    if len(names):
+        out["object_visibility"] = vis
+    out["light_group_names"] = groups
+    return out

@@ -1,0 +1,62 @@
+"""Ray Visibility, light linking and shadow linking against Cycles 5.0.1
+(tests/data/make_light_rule_refs.py, tests/data/light_rule_scenes.py):
+the matched point-light scene with an object that casts no shadow, a light
+whose shadow rays are skipped and an object hidden from the camera
+("visibility"), a light linked to two objects and a light whose shadows
+only one object blocks ("linking"). Mean relative luminance error <= 2%
+and bias <= 0.5% over the lit pixels (as test_cycles_match.py); the same
+scene without the rules differs from Cycles' by far more, so the test can
+fail."""
+
+import os
+import sys
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+oiio = pytest.importorskip("OpenImageIO")
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+DATA = os.path.join(HERE, "..", "data")
+sys.path.insert(0, DATA)
+
+import check_units  # noqa: E402
+import light_rule_scenes  # noqa: E402
+
+MEAN_REL_ERR = 0.02
+BIAS = 0.005
+
+
+def reference(name):
+    path = os.path.join(DATA, f"cycles_rules_{name}.exr")
+    if not os.path.exists(path):
+        pytest.fail(f"{path} is missing: run tests/data/make_light_rule_refs.py")
+    return np.asarray(oiio.ImageBuf(path).get_pixels(oiio.FLOAT), np.float64)[..., :3]
+
+
+def render(scene):
+    scene.render.engine = "LIGHTCUTS"
+    scene.lightcuts.spp = 1
+    from blender_scenes import render_lightcuts
+    record = render_lightcuts(scene)
+    assert record["error"] is None, record["reports"]
+    return record
+
+
+@pytest.mark.parametrize("name", ["visibility", "linking"])
+def test_light_rules_match_cycles(addon, name):
+    scene = light_rule_scenes.build(name)
+    record = render(scene)
+    assert not [m for level, m in record["reports"] if "not supported" in m or "Ray Visibility >" in m], \
+        record["reports"]
+    ref = reference(name)
+    stats = check_units.compare(record["result"].radiance.astype(np.float64), ref)
+    plain = check_units.compare(render(light_rule_scenes.build("groups"))["result"].radiance.astype(np.float64),
+                                ref)
+    print(f"{name}: mean |rel err| {100 * stats['mean_rel_err']:.2f}%, bias {100 * stats['bias']:+.2f}%, "
+          f"95th percentile {100 * stats['p95_rel_err']:.2f}% over {stats['pixels']} px; without the rules: "
+          f"mean {100 * plain['mean_rel_err']:.2f}%, 95th percentile {100 * plain['p95_rel_err']:.2f}%")
+    assert stats["mean_rel_err"] <= MEAN_REL_ERR, stats
+    assert abs(stats["bias"]) <= BIAS, stats
+    assert plain["mean_rel_err"] > 2 * MEAN_REL_ERR or plain["p95_rel_err"] > 10 * stats["p95_rel_err"]
