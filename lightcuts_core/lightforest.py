@@ -192,6 +192,11 @@ class LightForest:
         counts = [g[0].shape[0] for g in groups]
         if self.n_lights != scene.n_lights or self.has_indirect != bool(scene.n_vpl):
             return None
+        from .lightsets import LightSets
+        rules = LightSets.of(scene)
+        receives = None if rules is None else rules.receives
+        if not np.array_equal(receives, self.receives):   # (light sets changed: build())
+            return None
         position = np.zeros((self.rep.shape[0], 3), np.float32)
         normal = None
         for k, (pos, intensity, nrm) in enumerate(groups):
@@ -199,6 +204,9 @@ class LightForest:
             if leaves.size != counts[k]:
                 return None
             light = self.rep[leaves]
+            sets = np.zeros(counts[k], np.int32) if rules is None else rules.set_of[LIGHT_KINDS[k]]
+            if self.node_set is not None and not np.array_equal(self.node_set[leaves], sets[light]):
+                return None
             if not np.array_equal(self.intensity[leaves], np.asarray(intensity, np.float32)[light]):
                 return None
             position[leaves] = pos[light]
