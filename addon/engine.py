@@ -33,6 +33,46 @@ def core_render(scene, settings, progress=None, cancel=None, **kwargs):
     return render(scene, settings, progress=progress, cancel=cancel, **kwargs)
 
 
+# Material and light previews (the preview sphere and the icons: Blender's
+# preview scene, a few objects under area lights and a world, at 128 x 128
+# or the panel's size): a light budget for the area lights and suns and one
+# for the world (PREVIEW_LIGHT_BUDGET each, instead of light_budget's 4,096),
+# PREVIEW_EMISSION_BUDGET emission lights, one camera sample and one lens
+# sample (the preview camera has depth of field: 16 lens samples were 16x
+# the work), no indirect light, an error of at least PREVIEW_ERROR and
+# PREVIEW_TILE px tiles. docs/PERFORMANCE.md (tools/bench/bench_preview.py)
+# has the times: 128x128 material preview 61.9 s with the viewport's
+# settings and the render's budgets, 3-4 s with these (load 6-7).
+PREVIEW_LIGHT_BUDGET = 256
+PREVIEW_EMISSION_BUDGET = 128
+PREVIEW_ERROR = 0.1
+PREVIEW_TILE = 64
+
+
+class _PreviewProps:
+    """scene.lightcuts with the previews' light budgets."""
+
+    def __init__(self, props):
+        self._props = props
+        self.light_budget = min(int(props.light_budget), PREVIEW_LIGHT_BUDGET)
+        self.emission_budget = min(int(getattr(props, "emission_budget", 1024)), PREVIEW_EMISSION_BUDGET)
+
+    def __getattr__(self, name):
+        return getattr(self._props, name)
+
+
+def preview_settings(props):
+    """The RenderSettings of a material or light preview: the viewport's
+    (viewport.viewport_settings) with one camera and one lens sample, no
+    indirect light, an error of at least PREVIEW_ERROR, PREVIEW_TILE px
+    tiles."""
+    import dataclasses
+    from .viewport import viewport_settings
+    settings = viewport_settings(props)
+    return dataclasses.replace(settings, spp=1, lens_samples=1, indirect=False, tile_size=PREVIEW_TILE,
+                               error=max(float(settings.error), PREVIEW_ERROR))
+
+
 def make_settings(props):
     """scene.lightcuts -> lightcuts_core.render.RenderSettings; the specular
     paths' bounce limits from the scene's Light Paths settings
@@ -64,7 +104,7 @@ def make_settings(props):
 class LightcutsRenderEngine(bpy.types.RenderEngine):
     bl_idname = "LIGHTCUTS"
     bl_label = "Lightcuts"
-    bl_use_preview = True  # material and light previews render through render() (viewport settings)
+    bl_use_preview = True  # material and light previews render through render() (preview_settings)
     bl_use_postprocess = True
     bl_use_shading_nodes_custom = False  # use Blender's shader nodes
     bl_use_eevee_viewport = True  # Material Preview / viewport shading through EEVEE
@@ -126,7 +166,8 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
         self.update_stats("", "Lightcuts | exporting scene")
         try:
             # (previews render through Blender's camera override)
-            exported = export_scene(depsgraph, props, camera_object=self.camera_override)
+            exported = export_scene(depsgraph, _PreviewProps(props) if self.is_preview else props,
+                                    camera_object=self.camera_override)
         except ExportError as exc:
             for message in getattr(exc, "warnings", ()):
                 self._report('WARNING', message)
@@ -164,10 +205,8 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
                                               getattr(partial, "stats", None)))
 
         try:
-            settings = make_settings(props)
-            if self.is_preview:  # material/light preview icons: the viewport's fast settings
-                from .viewport import viewport_settings
-                settings = viewport_settings(props)
+            # material/light previews and icons: their own fast settings
+            settings = preview_settings(props) if self.is_preview else make_settings(props)
             settings.aovs = aovs_needed(enabled_passes(depsgraph.view_layer))
             settings.mist = mist_settings(scene.world)
             self.update_stats("", _stats_line(n_lights, None, time.perf_counter() - t_start))
