@@ -399,18 +399,18 @@ def _render_and_write(args, scene, frame, out_dir, stem) -> bool:
     record = engine.LAST_RENDER
     elapsed = time.perf_counter() - t0
     stats = record["stats"]
-    lights = f"{stats.get('lights', 0)} lights"
-    if stats.get("vpls"):
-        lights = (f"{stats.get('lights_direct', 0)} lights + {stats['vpls']} VPLs (clamp "
-                  f"{stats.get('vpl_clamp', 0):.3g} m removes {100 * stats.get('vpl_clamped_energy', 0):.1f}%)")
-    print(f"frame {frame}: {lights} | avg cut {stats.get('cut_mean', 0):.1f} "
-          f"| max cut {stats.get('cut_max', 0)} | {elapsed:.2f} s | {exr} | {png}"
+    lights = f"{stats.lights} lights"
+    if stats.vpls:
+        lights = (f"{stats.lights_direct} lights + {stats.vpls} VPLs (clamp "
+                  f"{stats.vpl_clamp:.3g} m removes {100 * stats.vpl_clamped_energy:.1f}%)")
+    print(f"frame {frame}: {lights} | avg cut {stats.cut_mean:.1f} "
+          f"| max cut {stats.cut_max} | {elapsed:.2f} s | {exr} | {png}"
           + (" | CANCELLED" if record.get("cancelled") else ""), flush=True)
     if args.phases:
-        phases = {"export": stats.get("time_export", 0.0)}
-        phases.update({k[5:]: v for k, v in stats.items()
-                       if k.startswith("time_") and k not in ("time_export", "time_render",
-                                                              "time_blender_total")})
+        times = record.get("times")
+        phases = {"export": times.export if times is not None else 0.0}
+        phases.update(stats.times.as_dict())
+        phases["total"] = stats.time_total
         print("  phases: " + ", ".join(f"{k} {v:.2f} s" for k, v in phases.items()), flush=True)
     return True
 

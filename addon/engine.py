@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 import time
 import traceback
@@ -13,8 +14,20 @@ from .passes import (EXTRA_PASSES, aovs_needed, cryptomatte_metadata, enabled_pa
                      pass_pixels)
 
 # What the last render did (read by the command line tool and the tests):
-# stats, reports, the exported scene and the core's result.
+# "stats" (the core's RenderStats), "times" (EngineTimes), "reports", the
+# exported "scene", the core's "result", "cancelled", "error".
 LAST_RENDER: dict = {}
+
+
+@dataclasses.dataclass
+class EngineTimes:
+    """Wall seconds of the engine's parts of a render: export (Blender data
+    -> the core's Scene), render (the core's render and the passes written),
+    blender_total (both, from the start of RenderEngine.render)."""
+
+    export: float = 0.0
+    render: float = 0.0
+    blender_total: float = 0.0
 
 # Set by the lightcuts-render command on Ctrl-C / SIGTERM: the render stops
 # as if Esc had been pressed (cancel_requested).
@@ -156,8 +169,8 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
 
         global LAST_RENDER
         self._reports = []
-        LAST_RENDER = {"reports": self._reports, "stats": {}, "scene": None, "result": None,
-                       "cancelled": False, "error": None}
+        LAST_RENDER = {"reports": self._reports, "stats": None, "scene": None, "result": None,
+                       "cancelled": False, "error": None, "times": None}
         scene = depsgraph.scene
         props = scene.lightcuts
         t_start = time.perf_counter()
@@ -227,17 +240,14 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
 
         self._write(result, layer_name, pass_names, width, height, None)
         self._write_metadata()
-        stats = dict(getattr(result, "stats", {}) or {})
+        stats = result.stats
         cut = _cut_mean(result)
-        stats.setdefault("lights", n_lights)
-        stats["time_export"] = t_export
-        stats["time_render"] = time.perf_counter() - t_render
-        stats["time_blender_total"] = elapsed
-        if settings.indirect and not stats.get("vpls"):
+        if settings.indirect and not stats.vpls:
             self._report('WARNING', "Indirect Light: no light particle hit a lit diffuse surface, "
                                     "so there are no VPLs and the image has direct light only")
-        LAST_RENDER.update(result=result, stats=stats,
-                           cancelled=bool(getattr(result, "cancelled", False)))
+        LAST_RENDER.update(result=result, stats=stats, cancelled=bool(getattr(result, "cancelled", False)),
+                           times=EngineTimes(export=t_export, render=time.perf_counter() - t_render,
+                                             blender_total=elapsed))
         self.update_progress(1.0)
         self.update_stats("", _stats_line(n_lights, cut, elapsed, stats)
                           + (" | cancelled" if LAST_RENDER["cancelled"] else ""))
@@ -305,9 +315,9 @@ def _border_rect(scene, width, height):
 def _cut_mean(result):
     if result is None:
         return None
-    stats = getattr(result, "stats", None) or {}
-    if "cut_mean" in stats:
-        return float(stats["cut_mean"])
+    stats = getattr(result, "stats", None)
+    if stats is not None and stats.tiles:   # (the final figures; partial results have none yet)
+        return float(stats.cut_mean)
     cut = getattr(result, "cut_size", None)
     if cut is not None and cut.size and np.any(cut > 0):
         return float(cut[cut > 0].mean())
@@ -319,9 +329,9 @@ def _stats_line(n_lights, cut_mean, seconds, stats=None) -> str:
     of the indirect light the clamp removed."""
     cut = "-" if cut_mean is None else f"{cut_mean:.0f}"
     lights = f"{n_lights} lights"
-    if stats and stats.get("vpls"):
-        lights += (f" + {stats['vpls']} VPLs (clamp removes "
-                   f"{100 * stats.get('vpl_clamped_energy', 0.0):.1f}%)")
+    if stats is not None and stats.vpls:
+        lights += (f" + {stats.vpls} VPLs (clamp removes "
+                   f"{100 * stats.vpl_clamped_energy:.1f}%)")
     return f"Lightcuts | {lights} | avg cut {cut} | {seconds:.1f} s"
 
 

@@ -40,7 +40,7 @@ import numpy as np
 
 from .bounds import BOUND_INFLATE, BOX_MARGIN, _cone_frames, emitter_cos_ub_framed
 from . import cuts as _cuts
-from .cuts import CutResult, error_bounds, gather_mgv, limit_to_budget
+from .cuts import CutResult, CutStats, error_bounds, gather_mgv, limit_to_budget
 from .lightforest import LightForest
 from .scene import LIGHT_KINDS
 from .shading import luminance
@@ -505,13 +505,12 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
     its cut reaches split_cut nodes (default 1000), or, once its cut has
     min_cut_to_judge nodes, when its darkest point's estimate is below
     `coherence` times the block's mean. A block whose cut is full (max_cut)
-    is done. Returns per-point results in the input order; timings include
-    'block_size' (P,) in CutResult.timings['block_size'] (the side of the
+    is done. Returns per-point results in the input order, with
+    CutResult.block_size (P,) (the side of the
     block whose cut each point used). floor: luminance under which a
     block's darkest estimate no longer lowers its threshold (error_floor.py):
     threshold = error * max(darkest estimate, floor)."""
-    timings: dict = {}
-    timer = PhaseTimer(timings)
+    timer = PhaseTimer()
     n_points = points.position.shape[0]
     if offset_scale is None:
         offset_scale = shadow_offset(scene)
@@ -521,9 +520,8 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
         split_cut = 1000
     if n_points == 0:
         z = np.zeros(0)
-        res = CutResult(np.zeros((0, 3)), z.astype(np.int32), z.astype(np.int32), z, timings)
-        timings["block_size"] = z
-        return res
+        return CutResult(np.zeros((0, 3)), z.astype(np.int32), z.astype(np.int32), z, CutStats(timer.times),
+                         block_size=z)
 
     with timer("cut_selection"):
         top = max(0, int(np.ceil(np.log2(max(block_size, 1)))))
@@ -758,6 +756,5 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
         # Back to the caller's order.
         inverse = np.empty_like(order)
         inverse[order] = np.arange(n_points)
-    timings["block_size"] = block[inverse]
-    return CutResult(radiance[inverse], cut_size[inverse], stats_rays[inverse], err_sum[inverse], timings,
-                     None if indirect is None else indirect[inverse])
+    return CutResult(radiance[inverse], cut_size[inverse], stats_rays[inverse], err_sum[inverse],
+                     CutStats(timer.times), None if indirect is None else indirect[inverse], block[inverse])

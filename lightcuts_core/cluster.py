@@ -219,8 +219,8 @@ def _tile_task(setup_key: str, setup, task):
     result = shade_tile(points, xy, forest, scene, tracer, setup.offset_scale, settings, visibility,
                         full_visibility)
     if full_visibility is not None:  # (this tile's shafts, not the copy's running counts)
-        result.timings["shafts_tested"] = full_visibility.shafts_tested - shafts0[0]
-        result.timings["shafts_empty"] = full_visibility.shafts_empty - shafts0[1]
+        result.stats.shafts_tested = full_visibility.shafts_tested - shafts0[0]
+        result.stats.shafts_empty = full_visibility.shafts_empty - shafts0[1]
     return (result, time.thread_time() - cpu0, tracer.cpu_seconds - embree0, tracer.rays_traced - rays0)
 
 
@@ -260,7 +260,7 @@ def _frame_task(scene, settings, grid, pixels=None):
         result = renderer.render(settings, pixels=pixels)
     finally:
         renderer.close()
-    result.stats["worker_cpu_seconds"] = time.process_time() - cpu0
+    result.stats.worker_cpu_seconds = time.process_time() - cpu0
     return result
 
 

@@ -13,22 +13,45 @@ from . import bounds as _bounds
 from .lightforest import CODE_VPL
 from .scene import LIGHT_KINDS
 from .shadow import shadowed_mg
+from .timing import PhaseTimes
+
+
+@dataclasses.dataclass
+class CutStats:
+    """What one refinement measured over its batch (a tile): `times` the
+    wall seconds of its phases (cut_selection, shadow_rays, shading,
+    shaft_culling); `shafts_tested`, `shafts_empty` the shafts the lower
+    bounds tested and found empty for this batch (set by the worker side,
+    workers.py and cluster.py, which own a FullVisibility copy each; in
+    threads the shared FullVisibility counts them and these stay 0).
+    Tiles add up with `+`."""
+
+    times: PhaseTimes = dataclasses.field(default_factory=PhaseTimes)
+    shafts_tested: int = 0
+    shafts_empty: int = 0
+
+    def __add__(self, other: "CutStats") -> "CutStats":
+        return CutStats(self.times + other.times, self.shafts_tested + other.shafts_tested,
+                        self.shafts_empty + other.shafts_empty)
 
 
 @dataclasses.dataclass
 class CutResult:
     """Per shading point of a batch (P,): radiance (P,3) float64, cut_size,
     shadow_rays (int32), error_bound (sum of the cut's error bounds, float64,
-    luminance), and phase timings in seconds. indirect (P,3) float64: the
-    part of radiance from the VPL tree (GROUPS "indirect"), None when the
-    lights hold no VPLs."""
+    luminance); indirect (P,3) float64: the part of radiance from the VPL
+    tree (GROUPS "indirect"), None when the lights hold no VPLs;
+    block_size (P,) float: the side in pixels of the block whose cut each
+    point used (block cuts), None when every point had its own cut (1);
+    stats: the batch's CutStats."""
 
     radiance: np.ndarray
     cut_size: np.ndarray
     shadow_rays: np.ndarray
     error_bound: np.ndarray
-    timings: dict
+    stats: CutStats = dataclasses.field(default_factory=CutStats)
     indirect: np.ndarray | None = None
+    block_size: np.ndarray | None = None
 
 
 # Lazy bounds: a child whose inherited bound (its parent's bound times the

@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import cuts as _cuts
-from .cuts import CutResult, error_bounds, gather_mgv, limit_to_budget, shadowed_pairs
+from .cuts import CutResult, CutStats, error_bounds, gather_mgv, limit_to_budget, shadowed_pairs
 from .lightforest import LightForest
 from .shadow import shadow_offset
 from .timing import PhaseTimer
@@ -167,8 +167,7 @@ def refine_cuts(points, forest: LightForest, scene, tracer, error: float = 0.02,
     full_visibility: optional FullVisibility (lower bounds, ibid.).
     floor: luminance under which the estimate no longer lowers the
     threshold (error_floor.py): threshold = error * max(estimate, floor)."""
-    timings: dict = {}
-    timer = PhaseTimer(timings)
+    timer = PhaseTimer()
     n_points = points.position.shape[0]
     if offset_scale is None:
         offset_scale = shadow_offset(scene)
@@ -176,7 +175,7 @@ def refine_cuts(points, forest: LightForest, scene, tracer, error: float = 0.02,
     stats_rays = np.zeros(n_points, np.int32)
     if n_points == 0:
         z = np.zeros(0)
-        return CutResult(np.zeros((0, 3)), z.astype(np.int32), z.astype(np.int32), z, timings)
+        return CutResult(np.zeros((0, 3)), z.astype(np.int32), z.astype(np.int32), z, CutStats(timer.times))
     max_cut = max(int(max_cut), len(forest.roots))
     tables = forest.refine_tables
 
@@ -353,7 +352,4 @@ def refine_cuts(points, forest: LightForest, scene, tracer, error: float = 0.02,
         # Final radiance from the final cut: sum of M*G*V * I over its nodes.
         radiance, err_sum, indirect = parked.totals(forest.intensity,
                                                     forest.group if forest.has_indirect else None)
-    if full_visibility is not None:
-        timings["shafts_tested"] = float(full_visibility.shafts_tested)
-        timings["shafts_empty"] = float(full_visibility.shafts_empty)
-    return CutResult(radiance, parked.live.copy(), stats_rays, err_sum, timings, indirect)
+    return CutResult(radiance, parked.live.copy(), stats_rays, err_sum, CutStats(timer.times), indirect)

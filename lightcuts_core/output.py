@@ -211,7 +211,7 @@ def write_exr(path: str | os.PathLike, result) -> None:
     spec.channelnames = tuple(names)
     spec.alpha_channel = 3
     spec.attribute("compression", "zip")
-    spec.attribute("lightcuts:stats", json.dumps(result.stats, sort_keys=True, default=str))
+    spec.attribute("lightcuts:stats", json.dumps(result.stats.as_dict(), sort_keys=True, default=str))
     target = os.path.abspath(os.fspath(path))
     with atomic_path(target) as tmp:
         _write_pixels(tmp, spec, pixels, target)

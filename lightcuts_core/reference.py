@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .cuts import CutResult
+from .cuts import CutResult, CutStats
 from .scene import LIGHT_KINDS
 from .shadow import shadow_offset, shadowed_mg
 from .timing import PhaseTimer
@@ -29,8 +29,7 @@ def reference_shade(points, scene, tracer, offset_scale: float | None = None) ->
     """Exact light at P shading points: every light, VPLs included (their
     clamped G, shading.eval_mg). cut_size is the number of lights,
     error_bound 0; indirect (P,3) the VPLs' part when the scene has any."""
-    timings: dict = {}
-    timer = PhaseTimer(timings)
+    timer = PhaseTimer()
     if offset_scale is None:
         offset_scale = shadow_offset(scene)
     n_points = points.position.shape[0]
@@ -62,4 +61,4 @@ def reference_shade(points, scene, tracer, offset_scale: float | None = None) ->
                             indirect[:, c] += np.bincount(pt[v], weights=contrib[v, c], minlength=n_points)
                     rays += np.bincount(traced, minlength=n_points)
     return CutResult(radiance, np.full(n_points, scene.n_lights, np.int32), rays.astype(np.int32),
-                     np.zeros(n_points), timings, indirect)
+                     np.zeros(n_points), CutStats(timer.times), indirect)

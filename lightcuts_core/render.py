@@ -22,12 +22,10 @@ from .lightsets import grid_limit
 from .shadow import shadow_offset
 from .specular import trace_camera_paths
 from .surface import SurfaceHit, evaluate_surface
-from .timing import PhaseTimer, merge_timings
+from .stats import RenderStats
+from .timing import PHASES, PhaseTimer, PhaseTimes  # noqa: F401  (PHASES: the phases' names)
 from . import memory as _memory
 from . import workers as _workers
-
-PHASES = ("bvh_build", "tree_build", "vpl_generation", "preprocess", "error_floor", "camera_rays", "cut_selection",
-          "shaft_culling", "shadow_rays", "shading")
 
 # Shading points at which the energy removed by the VPL clamp is measured
 # (every VPL, every shadow ray; instant_radiosity.clamped_energy_fraction):
@@ -58,7 +56,7 @@ class RenderResult:
     cut_size: np.ndarray
     shadow_rays: np.ndarray
     error_bound: np.ndarray
-    stats: dict
+    stats: RenderStats
     cancelled: bool = False
     block_size: np.ndarray | None = None
     # (H,W,3) the VPLs' part of radiance (settings.indirect), else None
@@ -86,12 +84,12 @@ class RenderResult:
     def summary(self) -> str:
         s = self.stats
         vpl = ""
-        if s.get("vpls"):
-            vpl = (f" ({s['vpls']} VPLs, clamp {s['vpl_clamp']:.3g} m removes "
-                   f"{100 * s['vpl_clamped_energy']:.1f}% of the indirect light)")
-        return (f"{s['width']}x{s['height']} | {s['lights']} lights{vpl} | cut mean {s['cut_mean']:.1f} "
-                f"max {s['cut_max']} | {s['shadow_rays_per_pixel']:.1f} shadow rays/px | "
-                f"{s['time_total']:.2f} s" + (" | CANCELLED" if self.cancelled else ""))
+        if s.vpls:
+            vpl = (f" ({s.vpls} VPLs, clamp {s.vpl_clamp:.3g} m removes "
+                   f"{100 * s.vpl_clamped_energy:.1f}% of the indirect light)")
+        return (f"{s.width}x{s.height} | {s.lights} lights{vpl} | cut mean {s.cut_mean:.1f} "
+                f"max {s.cut_max} | {s.shadow_rays_per_pixel:.1f} shadow rays/px | "
+                f"{s.time_total:.2f} s" + (" | CANCELLED" if self.cancelled else ""))
 
 
 def shading_points(scene: Scene, tri_normal_geo: np.ndarray, origin, direction, hits) -> tuple:
@@ -194,8 +192,8 @@ class Renderer:
     def __init__(self, scene: Scene, threads: int | None = None, seed: int = 0):
         self.scene = scene.validate()
         self.threads = threads or default_threads()
-        self.timings: dict = {}
-        timer = PhaseTimer(self.timings)
+        self.times = PhaseTimes()   # the set-up phases' seconds (BVH, trees, VPLs, preprocesses)
+        timer = PhaseTimer(self.times)
         with timer("bvh_build"):
             _memory.check_bvh(scene.n_triangles, self.threads)  # (Embree would crash, not fail)
             self.tracer = Tracer(scene.tri_vertices, threads=self.threads)
@@ -224,7 +222,7 @@ class Renderer:
         key = (n_vpl, settings.indirect_bounces, settings.vpl_clamp, settings.seed)
         if key not in self._setups:
             from .instant_radiosity import clamp_distance, generate_vpls, with_vpls
-            timer = PhaseTimer(self.timings)
+            timer = PhaseTimer(self.times)
             with timer("vpl_generation"):
                 vpls = generate_vpls(self.scene, self.tracer, n_vpl, bounces=settings.indirect_bounces,
                                      seed=settings.seed, cancel=cancel)
@@ -241,7 +239,7 @@ class Renderer:
         setup = setup or self._setups[None]
         if setup.full_visibility is None:
             from .fullvisibility import FullVisibility
-            timer = PhaseTimer(self.timings)
+            timer = PhaseTimer(self.times)
             bvh = next((s.full_visibility.bvh for s in self._setups.values() if s.full_visibility), None)
             with timer("preprocess"):
                 setup.full_visibility = FullVisibility(setup.scene, setup.forest, self.offset_scale, bvh=bvh)
@@ -260,7 +258,7 @@ class Renderer:
                 setup.visibility = self.visibility_grid(cache_dir, direct, cancel)
                 return setup.visibility
             from .visgrid import VisibilityGrid
-            timer = PhaseTimer(self.timings)
+            timer = PhaseTimer(self.times)
             with timer("preprocess"):
                 setup.visibility = VisibilityGrid.load_or_build(setup.scene, setup.forest, self.tracer,
                                                                 cache_dir=cache_dir, cancel=cancel)
@@ -340,7 +338,7 @@ class Renderer:
         if forest is not None:
             self.forest, changed = forest, True
         elif changed:
-            with PhaseTimer(self.timings)("tree_build"):
+            with PhaseTimer(self.times)("tree_build"):
                 self.forest = LightForest.build(scene, seed=self.seed)
         self.scene = scene
         self._setups = {None: LightSetup(scene, self.forest)}
@@ -391,8 +389,8 @@ class Renderer:
             self.worker_cpu_seconds += cpu
             self.tracer.count_remote(rays, embree_cpu)
             if full_visibility is not None:  # (the worker's copy counted the tile's shafts)
-                full_visibility.shafts_tested += int(res.timings.get("shafts_tested", 0))
-                full_visibility.shafts_empty += int(res.timings.get("shafts_empty", 0))
+                full_visibility.shafts_tested += int(res.stats.shafts_tested)
+                full_visibility.shafts_empty += int(res.stats.shafts_empty)
             tile_done(i, res)
 
         return pool.run(worker_setup, tile_task, n_tiles, on_done, should_stop)
@@ -402,12 +400,8 @@ class Renderer:
         image empty (alpha 0), no tile done."""
         w, h = self.scene.width, self.scene.height
         zeros = lambda *shape: np.zeros((h, w) + shape, np.float32)  # noqa: E731
-        stats = {"width": w, "height": h, "pixels": 0, "samples": 0, "lights": int(self.scene.n_lights),
-                 "cut_mean": 0.0, "cut_max": 0, "shadow_rays": 0, "shadow_rays_per_pixel": 0.0,
-                 "tiles_done": 0, "tiles": 0, "vpls": 0, "vpl_clamp": 0.0, "vpl_clamped_energy": 0.0}
-        for phase in PHASES:
-            stats[f"time_{phase}"] = float(self.timings.get(phase, 0.0))
-        stats["time_total"] = time.perf_counter() - t_start
+        stats = RenderStats(width=w, height=h, lights=int(self.scene.n_lights), times=self.times.copy(),
+                            time_total=time.perf_counter() - t_start)
         return RenderResult(zeros(3), zeros(), zeros(), zeros(), zeros(), stats, cancelled=True,
                             block_size=zeros(), emission=zeros(3))
 
@@ -442,9 +436,9 @@ class Renderer:
         if settings.lower_bounds and not settings.reference:
             full_visibility = self.lower_bounds(setup)
             tested0, empty0 = full_visibility.shafts_tested, full_visibility.shafts_empty
-        t_start = time.perf_counter()  # (the set-ups above are timed in self.timings)
-        timings = {k: v for k, v in self.timings.items()}
-        timer = PhaseTimer(timings)
+        t_start = time.perf_counter()  # (the set-ups above are timed in self.times)
+        times = self.times.copy()
+        timer = PhaseTimer(times)
         # samples per pixel: spp pixel samples x lens samples (depth of field)
         w, h, spp = scene.width, scene.height, settings.spp * lens_sample_count(scene, settings.lens_samples)
         ts = settings.tile_size
@@ -500,7 +494,8 @@ class Renderer:
         emission = np.zeros((h, w, 3), np.float32)
         s_block = np.zeros(n_samples)
         indirect = np.zeros((h, w, 3), np.float32) if scene.n_vpl else None
-        result = RenderResult(radiance, alpha, cut_size, shadow_rays, error_bound, {}, block_size=block_size,
+        result = RenderResult(radiance, alpha, cut_size, shadow_rays, error_bound, RenderStats(),
+                              block_size=block_size,
                               indirect=indirect, emission=emission, warnings=list(notes))
         if grid_warning:
             result.warnings.append(grid_warning)
@@ -571,16 +566,14 @@ class Renderer:
             lum = luminance(light)
             with np.errstate(divide="ignore", invalid="ignore"):
                 s_err[s0:s1] = np.where(s_errsum[s0:s1] > 0, s_errsum[s0:s1] / lum, 0.0)
-            blocks = res.timings.pop("block_size", None)
-            res.timings.pop("shafts_tested", None)
-            res.timings.pop("shafts_empty", None)
+            blocks = res.block_size
             if blocks is None:
                 s_block[s0:s1] = np.where(s_points[s0:s1] > 0, 1.0, 0.0)
             else:  # (the largest block among a sample's points)
                 blk = np.zeros(m)
                 np.maximum.at(blk, local, np.asarray(blocks, np.float64))
                 s_block[s0:s1] = blk
-            merge_timings(timings, res.timings)
+            times.add(res.stats.times)
             # Resolve the tile's pixels: filter-weighted mean of their samples.
             pix = pixel_of_sample[s0:s1:spp]
             wgt = weights[s0:s1].reshape(-1, spp)
@@ -603,8 +596,8 @@ class Renderer:
             return Tile(int(xx.min()), int(yy.min()), int(xx.max()) + 1, int(yy.max()) + 1, result)
 
         # Known before the first tile (the add-on's status line shows them).
-        result.stats = {"vpls": int(scene.n_vpl), "vpl_clamp": float(scene.vpl_clamp),
-                        "vpl_clamped_energy": float(setup.clamped_energy or 0.0)}
+        result.stats = RenderStats(vpls=int(scene.n_vpl), vpl_clamp=float(scene.vpl_clamp),
+                                   vpl_clamped_energy=float(setup.clamped_energy or 0.0))
         n_tiles = len(tiles)
         done = 0
         cancelled = False
@@ -639,52 +632,37 @@ class Renderer:
 
         hit_mask = s_points > 0
         n_pixels = xs.size
-        timings["total"] = time.perf_counter() - t_start + sum(self.timings.values())
+        time_total = time.perf_counter() - t_start + self.times.total()
         result.cancelled = cancelled
         result.warnings.extend(getattr(visibility, "warnings", ()))  # (its cache: damaged, not saved)
         if visibility is None and frame_grid_stats:   # (the adaptive grid's cache, no cell built)
             result.warnings.extend(frame_grid_stats.get("warnings", ()))
-        result.stats = {
-            "width": w, "height": h, "pixels": int(n_pixels), "samples": int(n_samples),
-            "lights": int(scene.n_lights),
-            "lights_omni": scene.n_omni, "lights_oriented": scene.n_oriented,
-            "lights_directional": scene.n_directional,
-            "cut_mean": float(s_cut[hit_mask].mean()) if hit_mask.any() else 0.0,
-            "cut_max": int(s_cut.max()) if n_samples else 0,
-            "shadow_rays": int(s_rays.sum()),
-            "shadow_rays_per_pixel": float(s_rays.sum() / max(n_pixels, 1)),
-            "shading_points": int(len(points)),
-            "secondary_points": int(np.count_nonzero(~paths.primary)),
-            "specular_rays": int(paths.rays),
-            "reference": settings.reference, "error": settings.error, "max_cut": settings.max_cut,
-            "block_cuts": bool(settings.block_cuts and not settings.reference),
-            "visibility_grid": visibility is not None,
-            "lower_bounds": full_visibility is not None,
-            "shafts_tested": (full_visibility.shafts_tested - tested0) if full_visibility else 0,
-            "shafts_empty": (full_visibility.shafts_empty - empty0) if full_visibility else 0,
-            "visibility_from_cache": bool(visibility is not None and visibility.from_cache),
-            # the adaptive grid (visgrid_frame.frame_grid): cells needed,
-            # cached, built; the pilot's figures (None without adaptive grid)
-            "visibility_frame": frame_grid_stats,
-            # the threshold's absolute floor (luminance; 0: none) and the
-            # frame's white it was taken from (0 when not estimated)
-            "error_floor_luminance": float(settings.error_floor_luminance or 0.0),
-            "frame_white": float(floor_white),
-            "block_size_mean": float(s_block[hit_mask].mean()) if hit_mask.any() else 0.0,
-            "tiles_done": done, "tiles": n_tiles,
-            "workers": (self.workers_label if in_workers
-                        else f"{self.threads} thread{'s' if self.threads > 1 else ''}"),
-            # CPU seconds the worker processes spent on this render (not in
-            # this process's time.process_time)
-            "worker_cpu_seconds": float(self.worker_cpu_seconds - worker_cpu0),
-            "indirect": scene.n_vpl > 0, "vpls": int(scene.n_vpl),
-            "lights_direct": int(scene.n_lights - scene.n_vpl),
-            "vpl_clamp": float(scene.vpl_clamp), "vpl_clamped_energy": float(setup.clamped_energy or 0.0),
-            "indirect_bounces": int(settings.indirect_bounces) if scene.n_vpl else 0,
-        }
-        for phase in PHASES:
-            result.stats[f"time_{phase}"] = float(timings.get(phase, 0.0))
-        result.stats["time_total"] = float(timings["total"])
+        result.stats = RenderStats(
+            width=w, height=h, pixels=int(n_pixels), samples=int(n_samples),
+            lights=int(scene.n_lights), lights_omni=scene.n_omni, lights_oriented=scene.n_oriented,
+            lights_directional=scene.n_directional, lights_direct=int(scene.n_lights - scene.n_vpl),
+            cut_mean=float(s_cut[hit_mask].mean()) if hit_mask.any() else 0.0,
+            cut_max=int(s_cut.max()) if n_samples else 0,
+            shadow_rays=int(s_rays.sum()), shadow_rays_per_pixel=float(s_rays.sum() / max(n_pixels, 1)),
+            shading_points=int(len(points)), secondary_points=int(np.count_nonzero(~paths.primary)),
+            specular_rays=int(paths.rays),
+            block_size_mean=float(s_block[hit_mask].mean()) if hit_mask.any() else 0.0,
+            reference=settings.reference, error=settings.error, max_cut=settings.max_cut,
+            block_cuts=bool(settings.block_cuts and not settings.reference),
+            visibility_grid=visibility is not None, lower_bounds=full_visibility is not None,
+            shafts_tested=(full_visibility.shafts_tested - tested0) if full_visibility else 0,
+            shafts_empty=(full_visibility.shafts_empty - empty0) if full_visibility else 0,
+            visibility_from_cache=bool(visibility is not None and visibility.from_cache),
+            visibility_frame=frame_grid_stats,
+            error_floor_luminance=float(settings.error_floor_luminance or 0.0), frame_white=float(floor_white),
+            tiles_done=done, tiles=n_tiles,
+            workers=(self.workers_label if in_workers
+                     else f"{self.threads} thread{'s' if self.threads > 1 else ''}"),
+            worker_cpu_seconds=float(self.worker_cpu_seconds - worker_cpu0),
+            indirect=scene.n_vpl > 0, vpls=int(scene.n_vpl), vpl_clamp=float(scene.vpl_clamp),
+            vpl_clamped_energy=float(setup.clamped_energy or 0.0),
+            indirect_bounces=int(settings.indirect_bounces) if scene.n_vpl else 0,
+            times=times, time_total=float(time_total))
         return result
 
 

@@ -164,14 +164,14 @@ def _block_cuts(points, xy, forest, scene, tracer, offset_scale, settings, visib
 def _merge(n, *parts):
     """One CutResult of n points from (rows, CutResult) parts; the block
     size of the points with cuts of their own is 1."""
-    from .lightcuts import CutResult
+    from .cuts import CutResult, CutStats
     radiance = np.zeros((n, 3))
     cut = np.zeros(n, np.int32)
     rays = np.zeros(n, np.int32)
     err = np.zeros(n)
     indirect = None
     blocks = np.ones(n)
-    timings: dict = {}
+    stats = CutStats()
     for rows, res in parts:
         radiance[rows] = res.radiance
         cut[rows] = res.cut_size
@@ -181,13 +181,10 @@ def _merge(n, *parts):
             if indirect is None:
                 indirect = np.zeros((n, 3))
             indirect[rows] = res.indirect
-        b = res.timings.pop("block_size", None)
-        if b is not None:
-            blocks[rows] = b
-        for k, v in res.timings.items():
-            timings[k] = timings.get(k, 0) + v
-    timings["block_size"] = blocks
-    return CutResult(radiance, cut, rays, err, timings, indirect)
+        if res.block_size is not None:
+            blocks[rows] = res.block_size
+        stats = stats + res.stats
+    return CutResult(radiance, cut, rays, err, stats, indirect, blocks)
 
 
 def worker_command() -> list:
@@ -475,8 +472,8 @@ def _serve(inp, out) -> None:
             result = shade_tile(points, xy, forest, scene, tracer, offset_scale, settings, visibility,
                                 full_visibility)
             if full_visibility is not None:  # (this tile's shafts, not the copy's running counts)
-                result.timings["shafts_tested"] = full_visibility.shafts_tested - shafts0[0]
-                result.timings["shafts_empty"] = full_visibility.shafts_empty - shafts0[1]
+                result.stats.shafts_tested = full_visibility.shafts_tested - shafts0[0]
+                result.stats.shafts_empty = full_visibility.shafts_empty - shafts0[1]
         except Exception:
             reply(("error", i, traceback.format_exc()))
             continue

@@ -131,7 +131,7 @@ def test_indirect_light_without_any_vpl_is_a_warning(empty_scene, capfd):
     empty_scene.lightcuts.use_indirect = True
     record, message = render_error(capfd)
     assert message is None and record["error"] is None
-    assert record["stats"]["vpls"] == 0
+    assert record["stats"].vpls == 0
     assert any("no VPLs" in m for level, m in record["reports"] if level == 'WARNING'), record["reports"]
 
 

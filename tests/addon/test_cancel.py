@@ -46,16 +46,16 @@ def test_cancel_then_render_again(empty_scene, monkeypatch):
     result = record["result"]
     assert record["cancelled"] and result.cancelled
     stats = result.stats
-    assert stats["tiles"] == 30
+    assert stats.tiles == 30
     # stopped after the first finished batch: at most the tiles in flight
-    assert 1 <= stats["tiles_done"] <= 1 + 2 * 2
+    assert 1 <= stats.tiles_done <= 1 + 2 * 2
     assert np.count_nonzero(result.alpha) > 0  # the partial image is kept
 
     monkeypatch.undo()
     record = render_lightcuts(scene)
     assert record["error"] is None
     assert not record["cancelled"]
-    assert record["result"].stats["tiles_done"] == 30
+    assert record["result"].stats.tiles_done == 30
     full = record["result"]
     assert np.count_nonzero(full.alpha) > np.count_nonzero(result.alpha)
     done = result.alpha > 0  # the partial image is the finished tiles of the full one
@@ -80,6 +80,6 @@ def test_cancel_during_vpl_tracing(empty_scene, monkeypatch):
     record = render_lightcuts(scene)
     assert record["error"] is None, record["reports"]
     assert record["cancelled"] and record["result"].cancelled
-    assert record["result"].stats["tiles_done"] == 0
+    assert record["result"].stats.tiles_done == 0
     assert not record["result"].alpha.any()
     assert len(calls) == 2

@@ -76,10 +76,10 @@ def test_bad_output_folder_before_rendering(blend_file, tmp_path, case):
 def test_error_bound_pass_is_finite():
     from lightcuts_addon.passes import pass_pixels
     from lightcuts_core.output import ERROR_BOUND_CAP
-    from lightcuts_core.render import RenderResult
+    from lightcuts_core.render import RenderResult, RenderStats
     err = np.float32([[np.inf, np.nan], [2.0, 0.0]])
     z = np.zeros((2, 2), np.float32)
-    result = RenderResult(np.zeros((2, 2, 3), np.float32), z, z, z, err, {})
+    result = RenderResult(np.zeros((2, 2, 3), np.float32), z, z, z, err, RenderStats())
     got = pass_pixels(result, "Error Bound")
     assert np.all(np.isfinite(got))
     assert sorted(got.tolist()) == [0.0, 2.0, ERROR_BOUND_CAP, ERROR_BOUND_CAP]

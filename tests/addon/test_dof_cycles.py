@@ -61,7 +61,7 @@ def test_depth_of_field_matches_cycles(addon, kind):
     lc = record["scene"]
     assert lc.camera_aperture_radius > 0
     img = record["result"].radiance.astype(np.float64)
-    assert record["stats"]["samples"] == LENS_SAMPLES * lc.width * lc.height
+    assert record["stats"].samples == LENS_SAMPLES * lc.width * lc.height
     # the pinhole depth of each pixel (the core's Depth pass without the lens)
     import dataclasses
     from lightcuts_core.render import RenderSettings, render

@@ -214,10 +214,10 @@ def test_border_render_writes_the_region(empty_scene, tmp_path, crop):
     region = record["result"]
     inside = np.zeros((36, 48), bool)
     inside[0:18, 12:36] = True
-    assert record["stats"]["pixels"] == 24 * 18
+    assert record["stats"].pixels == 24 * 18
     assert np.all(region.cut_size[~inside] == 0) and np.all(region.shadow_rays[~inside] == 0)
     assert np.all(region.cut_size[inside & (full.alpha > 0)] > 0)
-    assert record["stats"]["shadow_rays"] < full.stats["shadow_rays"]
+    assert record["stats"].shadow_rays < full.stats.shadow_rays
     img = oiio.ImageBuf(str(tmp_path / "border.exr"))
     spec = img.spec()
     pixels = img.get_pixels(oiio.FLOAT).reshape(spec.height, spec.width, -1)
@@ -245,14 +245,14 @@ def test_worker_processes_render_in_blender_and_a_failure_is_reported(empty_scen
     props.threads, props.tile_size, props.use_visibility_grid = 2, 16, False
     record = render_lightcuts(empty_scene)
     assert record["error"] is None
-    assert record["stats"]["workers"] == "2 processes"
+    assert record["stats"].workers == "2 processes"
     assert not [m for level, m in record["reports"] if level == 'WARNING']
     in_workers = record["result"].radiance.copy()
 
     workers.close_shared_pool()
     monkeypatch.setattr(sys, "executable", "")
     record = render_lightcuts(empty_scene)
-    assert record["error"] is None and record["stats"]["workers"] == "2 threads"
+    assert record["error"] is None and record["stats"].workers == "2 threads"
     warnings = [m for level, m in record["reports"] if level == 'WARNING']
     assert len(warnings) == 1 and "rendered in threads, not in worker processes" in warnings[0]
     np.testing.assert_array_equal(record["result"].radiance, in_workers)
@@ -260,5 +260,5 @@ def test_worker_processes_render_in_blender_and_a_failure_is_reported(empty_scen
 
     props.use_processes = False
     record = render_lightcuts(empty_scene)
-    assert record["stats"]["workers"] == "2 threads" and not record["result"].warnings
+    assert record["stats"].workers == "2 threads" and not record["result"].warnings
     np.testing.assert_array_equal(record["result"].radiance, in_workers)

@@ -54,7 +54,7 @@ SCENE_AND_RENDER = textwrap.dedent("""
         sc.render.filepath = path
         bpy.ops.render.render(write_still=True)
         record = sys.modules["bl_ext.user_default.lightcuts.engine"].LAST_RENDER
-        return sc.render.engine, record["stats"].get("workers"), [m for _, m in record["reports"]]
+        return sc.render.engine, record["stats"].workers, [m for _, m in record["reports"]]
 """)
 
 INSTALL = SCENE_AND_RENDER + textwrap.dedent("""

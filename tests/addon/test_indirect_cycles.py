@@ -79,7 +79,7 @@ def _render(addon, path, use_indirect):
     record = engine.LAST_RENDER
     assert record.get("error") is None, record.get("reports")
     assert os.path.exists(path)
-    return dict(record["stats"]), read_multilayer_exr(path)
+    return record["stats"], read_multilayer_exr(path)
 
 
 @pytest.fixture(scope="module")
@@ -102,12 +102,12 @@ def test_indirect_light_matches_cycles_with_bounces(indirect_render):
           f"mean |rel err| {100 * c['mean_rel_err']:.2f}%, bias {100 * c['bias']:+.2f}%, "
           f"p95 {100 * c['p95_rel_err']:.1f}%, ratio RGB "
           + " ".join(f"{r:.3f}" for r in c["ratio_rgb"])
-          + f" | {stats['lights_direct']} lights + {stats['vpls']} VPLs, clamp {stats['vpl_clamp']:.3f} m "
-          f"removes {100 * stats['vpl_clamped_energy']:.2f}% of the VPLs' light | cut mean "
-          f"{stats['cut_mean']:.1f}, {stats['time_total']:.1f} s")
-    assert stats["indirect"] and stats["vpls"] > 4096
-    assert stats["indirect_bounces"] == matched_scenes.CORNELL_BOUNCES
-    assert 0.0 <= stats["vpl_clamped_energy"] < 0.05
+          + f" | {stats.lights_direct} lights + {stats.vpls} VPLs, clamp {stats.vpl_clamp:.3f} m "
+          f"removes {100 * stats.vpl_clamped_energy:.2f}% of the VPLs' light | cut mean "
+          f"{stats.cut_mean:.1f}, {stats.time_total:.1f} s")
+    assert stats.indirect and stats.vpls > 4096
+    assert stats.indirect_bounces == matched_scenes.CORNELL_BOUNCES
+    assert 0.0 <= stats.vpl_clamped_energy < 0.05
     assert c["pixels"] > 0.9 * img.shape[0] * img.shape[1]
     assert c["mean_rel_err"] <= MEAN_REL_ERR, c
 
@@ -131,7 +131,7 @@ def test_direct_only_is_clearly_darker_than_cycles_with_bounces(direct_render):
     img = _rgb(channels, "Combined")
     c = check_units.compare(img, ref)
     print(f"\ncornell direct only / Cycles with bounces: ratio {c['ratio']:.3f}, bias {100 * c['bias']:+.1f}%")
-    assert not stats.get("vpls")
+    assert not stats.vpls
     np.testing.assert_array_equal(_rgb(channels, "Indirect"), 0.0)
     lo, hi = DIRECT_ONLY_RATIO
     assert lo < c["ratio"] < hi, c

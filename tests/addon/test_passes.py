@@ -87,9 +87,9 @@ def test_cut_size_in_exr_equals_core_statistic(rendered_exr):
 def test_stats_line_and_record(rendered_exr):
     scene, record, channels = rendered_exr
     stats = record["stats"]
-    assert stats["lights"] == 2
-    assert stats["cut_mean"] >= 1
-    assert stats["time_export"] >= 0
+    assert stats.lights == 2
+    assert stats.cut_mean >= 1
+    assert record["times"].export >= 0
 
 
 def test_render_layers_node_outputs(rendered_exr):
@@ -129,9 +129,9 @@ def test_indirect_pass_and_status_line(empty_scene, tmp_path):
     record = engine.LAST_RENDER
     assert record["error"] is None, record["reports"]
     stats = record["stats"]
-    assert 400 <= stats["vpls"] <= 640 and stats["indirect_bounces"] == 2
-    line = engine._stats_line(1, stats["cut_mean"], 1.0, stats)  # what update_stats was given
-    assert f"+ {stats['vpls']} VPLs (clamp removes" in line, line
+    assert 400 <= stats.vpls <= 640 and stats.indirect_bounces == 2
+    line = engine._stats_line(1, stats.cut_mean, 1.0, stats)  # what update_stats was given
+    assert f"+ {stats.vpls} VPLs (clamp removes" in line, line
     channels = read_multilayer_exr(tmp_path / "gi.exr")
     core = render(record["scene"], engine.make_settings(props))
     for i, c in enumerate("RGB"):

@@ -397,11 +397,11 @@ def test_preview_renders_through_the_engine(addon, empty_scene, what):
     assert record.get("error") is None, record.get("error")
     assert not [m for level, m in record["reports"] if level == 'ERROR']
     size = tuple(item.preview.image_size)
-    assert size[0] > 0 and (record["stats"]["width"], record["stats"]["height"]) == size
+    assert size[0] > 0 and (record["stats"].width, record["stats"].height) == size
     # the previews' own settings (engine.preview_settings) and light budgets
-    assert record["stats"]["error"] == pytest.approx(max(empty_scene.lightcuts.viewport_error,
+    assert record["stats"].error == pytest.approx(max(empty_scene.lightcuts.viewport_error,
                                                          engine.PREVIEW_ERROR))
-    assert record["stats"]["samples"] == size[0] * size[1]         # one sample, one lens sample
-    assert record["stats"]["lights"] <= 2 * engine.PREVIEW_LIGHT_BUDGET + 2 * engine.PREVIEW_EMISSION_BUDGET
+    assert record["stats"].samples == size[0] * size[1]         # one sample, one lens sample
+    assert record["stats"].lights <= 2 * engine.PREVIEW_LIGHT_BUDGET + 2 * engine.PREVIEW_EMISSION_BUDGET
     pixels = np.array(item.preview.image_pixels_float[:])
     assert pixels.size == size[0] * size[1] * 4 and pixels.max() > 0

@@ -75,9 +75,9 @@ def test_cluster_gives_the_local_image(client, scene, mode, tmp_path):
     renderer = Renderer(scene, threads=1)
     res = renderer.render(settings)
     assert not res.warnings, res.warnings
-    assert res.stats["workers"] == "cluster local:2 (2 workers)"
-    assert res.stats["tiles_done"] == res.stats["tiles"] == 9
-    assert res.stats["worker_cpu_seconds"] > 0
+    assert res.stats.workers == "cluster local:2 (2 workers)"
+    assert res.stats.tiles_done == res.stats.tiles == 9
+    assert res.stats.worker_cpu_seconds > 0
     _assert_same(res, _local(scene, settings))
     # the set-up went once per render (scattered), the tiles as tasks
     stats = renderer.tile_runner.stats
@@ -98,7 +98,7 @@ def test_a_killed_worker_tiles_rerun_elsewhere(client, scene, tmp_path):
     res = Renderer(scene, threads=1).render(settings, progress=progress)
     assert killed
     assert not res.warnings, res.warnings            # the cluster finished it, not a fallback to threads
-    assert res.stats["tiles_done"] == res.stats["tiles"] == 48
+    assert res.stats.tiles_done == res.stats.tiles == 48
     _assert_same(res, _local(scene, settings))
     client.wait_for_workers(2, timeout=120)
     assert pids[killed[0]] not in _worker_pids(client).values()  # (it really died; its nanny started another)
@@ -126,7 +126,7 @@ def test_cancel_cancels_every_future_and_leaves_no_worker_busy(client, tmp_path)
     res = renderer.render(settings, progress=progress, cancel=cancel)
     returned = time.monotonic()
     assert res.cancelled and asked
-    assert 1 <= res.stats["tiles_done"] < res.stats["tiles"] == 4
+    assert 1 <= res.stats.tiles_done < res.stats.tiles == 4
     assert returned - asked[0] < 2.0, f"cancel took {returned - asked[0]:.2f} s"
     first_tile = asked[0] - t0
     if first_tile > 2 * cluster.CANCEL_GRACE:  # (a tile running after the grace: its worker was stopped)
@@ -165,7 +165,7 @@ def test_animation_frames_share_one_visibility_grid(client, tmp_path):
     assert stats["frames"] == 2 and stats["grids"] == 1
     assert _grids_built(client) - built0 == 1      # one grid built on the cluster, for both frames
     for (number, res), (_, frame) in zip(results, frames):
-        assert res.stats["visibility_grid"] and not res.warnings
+        assert res.stats.visibility_grid and not res.warnings
         _assert_same(res, _local(frame, settings))
     assert not np.array_equal(results[0][1].radiance, results[1][1].radiance)  # (the camera moved)
     # A new scene state (a light moved) gets its own grid.

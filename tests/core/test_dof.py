@@ -92,7 +92,7 @@ def test_plane_in_focus_stays_sharp_and_the_rest_blurs():
     settings = RenderSettings(error=0.0, processes=False, lens_samples=16, aovs=("object_index",))
     sharp = render(scene, settings)
     dof = render(dataclasses.replace(scene, camera_aperture_radius=0.4, camera_focus_distance=7.0), settings)
-    assert dof.stats["samples"] == 16 * sharp.stats["samples"]
+    assert dof.stats.samples == 16 * sharp.stats.samples
     wall = sharp.aovs.object_index[..., 0] == 2
     # wall pixels whose 7 x 7 neighbourhood is wall: every lens ray of the
     # pixel hits the same wall point

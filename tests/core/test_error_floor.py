@@ -55,8 +55,8 @@ def test_no_pixel_above_the_floor_loses_its_guarantee(room, monkeypatch):
     settings = RenderSettings(threads=1, processes=False, block_cuts=False, visibility_grid=False,
                               error=ERROR, error_floor=0.05)
     result, cut = _cuts_of_every_point(monkeypatch, renderer, settings)
-    floor = result.stats["error_floor_luminance"]
-    assert floor > 0 and result.stats["frame_white"] > 0
+    floor = result.stats.error_floor_luminance
+    assert floor > 0 and result.stats.frame_white > 0
     open_cut = cut["live"] < settings.max_cut
     above = open_cut & (cut["lum"] >= floor)
     below = open_cut & (cut["lum"] < floor)
@@ -73,7 +73,7 @@ def test_the_floor_saves_cut_where_pixels_are_black(room):
     base = dict(threads=1, visibility_grid=False, error=ERROR)
     plain = renderer.render(RenderSettings(error_floor=0.0, **base))
     floored = renderer.render(RenderSettings(error_floor=0.05, **base))
-    assert plain.stats["error_floor_luminance"] == 0 and floored.stats["error_floor_luminance"] > 0
+    assert plain.stats.error_floor_luminance == 0 and floored.stats.error_floor_luminance > 0
     lum_ref = reference.radiance @ LUM
     hit = reference.alpha > 0
     black = hit & (lum_ref == 0)
@@ -81,9 +81,9 @@ def test_the_floor_saves_cut_where_pixels_are_black(room):
     # black pixels: the floor stops them before max cut (measured: 1000 -> 565)
     assert np.all(plain.cut_size[black] == 1000)
     assert floored.cut_size[black].mean() < 0.7 * plain.cut_size[black].mean()
-    assert floored.stats["cut_mean"] < plain.stats["cut_mean"]
+    assert floored.stats.cut_mean < plain.stats.cut_mean
     # bright pixels: the same image as without the floor, within the error
-    bright = hit & (lum_ref >= floored.stats["error_floor_luminance"] * 10)
+    bright = hit & (lum_ref >= floored.stats.error_floor_luminance * 10)
     rel_floor = np.abs(floored.radiance @ LUM - lum_ref)[bright] / lum_ref[bright]
     rel_plain = np.abs(plain.radiance @ LUM - lum_ref)[bright] / lum_ref[bright]
     assert rel_floor.mean() <= 1.05 * rel_plain.mean() + 1e-4

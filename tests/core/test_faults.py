@@ -109,12 +109,12 @@ def test_output_path_errors_before_rendering(scene_file, tmp_path, case):
 
 def test_error_bound_pass_is_capped_and_finite(tmp_path):
     from lightcuts_core.output import ERROR_BOUND_CAP, read_exr, write_exr
-    from lightcuts_core.render import RenderResult
+    from lightcuts_core.render import RenderResult, RenderStats
     h, w = 4, 5
     err = np.zeros((h, w), np.float32)
     err[0, 0], err[1, 1], err[2, 2] = np.inf, np.nan, 3.0
     z = np.zeros((h, w), np.float32)
-    result = RenderResult(np.zeros((h, w, 3), np.float32), z, z, z, err, {})
+    result = RenderResult(np.zeros((h, w, 3), np.float32), z, z, z, err, RenderStats())
     write_exr(tmp_path / "e.exr", result)
     got = read_exr(tmp_path / "e.exr")["ErrorBound"]
     assert np.all(np.isfinite(got))
@@ -206,7 +206,7 @@ def test_render_with_a_damaged_entry_gives_the_right_image(tmp_path):
     scene = testscenes.partition_room(200, width=16, height=12)
     settings = RenderSettings(threads=1, processes=False, visibility_cache_dir=str(tmp_path))
     first = render(scene, settings)
-    assert not first.warnings and not first.stats["visibility_from_cache"]
+    assert not first.warnings and not first.stats.visibility_from_cache
     (entry,) = [tmp_path / n for n in os.listdir(tmp_path) if n.endswith(".npz")]
     _alter_keep_checksum(str(entry))
     second = render(scene, settings)
@@ -295,7 +295,7 @@ def test_pool_clean_after_any_exception(error):
     assert workers._POOL is None  # stopped, not left with tiles in flight
     got = Renderer(small, threads=2).render(settings)
     expected = Renderer(small, threads=1).render(RenderSettings(threads=1, tile_size=8, visibility_grid=False))
-    assert got.stats["workers"] == "2 processes" and not got.warnings
+    assert got.stats.workers == "2 processes" and not got.warnings
     np.testing.assert_array_equal(got.radiance, expected.radiance)
 
 

@@ -34,7 +34,7 @@ def test_error_zero_equals_the_exact_reference_with_vpls(cornell):
     renderer = Renderer(cornell)
     exact = renderer.render(RenderSettings(error=0.0, max_cut=10 ** 7, **GI))
     ref = renderer.render(RenderSettings(reference=True, **GI))
-    assert exact.stats["vpls"] > 3000 and ref.stats["vpls"] == exact.stats["vpls"]
+    assert exact.stats.vpls > 3000 and ref.stats.vpls == exact.stats.vpls
     scale = ref.radiance.max()
     np.testing.assert_allclose(exact.radiance, ref.radiance, rtol=1e-5, atol=1e-6 * scale)
     np.testing.assert_allclose(exact.indirect, ref.indirect, rtol=1e-5, atol=1e-6 * scale)
@@ -54,11 +54,11 @@ def test_lightcuts_meets_the_core_targets_against_the_vpl_reference(seed):
     ref = renderer.render(RenderSettings(reference=True, **settings))
     lc = renderer.render(RenderSettings(error=0.0025, **settings))
     err, bias = rel_errors(lc.radiance, ref.radiance)
-    print(f"seed {seed}: cut {lc.stats['cut_mean']:.1f} of {lc.stats['lights']}, mean {100 * err.mean():.3f}%, "
+    print(f"seed {seed}: cut {lc.stats.cut_mean:.1f} of {lc.stats.lights}, mean {100 * err.mean():.3f}%, "
           f"p99 {100 * np.percentile(err, 99):.3f}%, bias {100 * bias:+.3f}%")
     assert np.percentile(err, 99) <= 0.02
     assert err.mean() <= 0.005
-    assert lc.stats["cut_mean"] < 0.25 * lc.stats["lights"]
+    assert lc.stats.cut_mean < 0.25 * lc.stats.lights
     # every pixel within its cut's summed error bound
     y, yr = lc.radiance @ LUMINANCE, ref.radiance @ LUMINANCE
     hit = lc.alpha > 0
@@ -69,7 +69,7 @@ def test_direct_plus_indirect_is_the_radiance_and_direct_matches_a_direct_render
     renderer = Renderer(cornell)
     gi = renderer.render(RenderSettings(error=0.0, max_cut=10 ** 7, **GI))
     direct = renderer.render(RenderSettings(error=0.0, max_cut=10 ** 7, visibility_grid=False))
-    assert direct.indirect is None and direct.stats["vpls"] == 0
+    assert direct.indirect is None and direct.stats.vpls == 0
     np.testing.assert_allclose(gi.direct + gi.indirect, gi.radiance, rtol=1e-6, atol=1e-7)
     np.testing.assert_allclose(gi.direct, direct.radiance, rtol=1e-4, atol=1e-6 * direct.radiance.max())
 
@@ -99,9 +99,9 @@ def test_clamped_energy_is_measured_and_grows_with_the_clamp(cornell):
     renderer = Renderer(cornell)
     small = renderer.render(RenderSettings(vpl_clamp=0.02, **GI))
     large = renderer.render(RenderSettings(vpl_clamp=0.5, **GI))
-    assert small.stats["vpl_clamp"] == pytest.approx(0.02)
-    assert 0 <= small.stats["vpl_clamped_energy"] < large.stats["vpl_clamped_energy"] < 1
-    assert large.stats["vpl_clamped_energy"] > 0.01  # measured 3.9% (0.5 m in a 2 m room)
+    assert small.stats.vpl_clamp == pytest.approx(0.02)
+    assert 0 <= small.stats.vpl_clamped_energy < large.stats.vpl_clamped_energy < 1
+    assert large.stats.vpl_clamped_energy > 0.01  # measured 3.9% (0.5 m in a 2 m room)
     assert "VPLs" in large.summary() and "clamp" in large.summary()
     # the larger clamp removes light: the indirect image gets darker
     assert (large.indirect @ LUMINANCE).sum() < (small.indirect @ LUMINANCE).sum()

@@ -72,7 +72,7 @@ def test_error_targets(scene_and_reference, mode):
     assert np.percentile(rel, 99) <= 0.02, f"{name}: p99 {np.percentile(rel, 99):.4f}"
     assert rel.mean() <= 0.005, f"{name}: mean {rel.mean():.4f}"
     # Lightcuts must actually cut: far fewer nodes than lights.
-    assert result.stats["cut_mean"] < 0.5 * renderer.scene.n_lights
+    assert result.stats.cut_mean < 0.5 * renderer.scene.n_lights
 
 
 @pytest.mark.parametrize("mode", sorted(MODES))
@@ -114,7 +114,7 @@ def test_error_zero_equals_reference(build, mode):
     np.testing.assert_allclose(exact.radiance, reference.radiance, rtol=1e-5, atol=1e-6 * scale)
     # Every shading point's cut is then the set of lights with non-zero
     # bound, and never more shadow rays than the reference.
-    assert exact.stats["shadow_rays"] <= reference.stats["shadow_rays"]
+    assert exact.stats.shadow_rays <= reference.stats.shadow_rays
 
 
 def test_cut_statistics_are_consistent():
@@ -127,10 +127,10 @@ def test_cut_statistics_are_consistent():
     # One shadow ray per cut node at most: a refinement adds one node and
     # traces one ray (the child sharing the representative reuses it).
     assert np.all(result.shadow_rays <= result.cut_size + 1e-6)
-    assert result.stats["cut_max"] == int(result.cut_size.max())
-    assert abs(result.stats["cut_mean"] - result.cut_size[hit].mean()) < 1e-3
+    assert result.stats.cut_max == int(result.cut_size.max())
+    assert abs(result.stats.cut_mean - result.cut_size[hit].mean()) < 1e-3
     for phase in ("tree_build", "camera_rays", "cut_selection", "shadow_rays", "shading", "total"):
-        assert result.stats[f"time_{phase}"] >= 0
+        assert result.stats.as_dict()[f"time_{phase}"] >= 0
     assert np.all(result.alpha[~hit] == 0)
 
 
@@ -213,10 +213,10 @@ def test_cancel_keeps_the_partial_image():
 
     partial = renderer.render(RenderSettings(tile_size=16, threads=1, visibility_grid=False), cancel=cancel)
     assert partial.cancelled
-    assert 0 < partial.stats["tiles_done"] < partial.stats["tiles"]
+    assert 0 < partial.stats.tiles_done < partial.stats.tiles
     assert (partial.alpha > 0).sum() > 0  # the finished tiles are there
     full = renderer.render(RenderSettings(tile_size=16, threads=1, visibility_grid=False))
-    assert not full.cancelled and full.stats["tiles_done"] == full.stats["tiles"]
+    assert not full.cancelled and full.stats.tiles_done == full.stats.tiles
 
 
 @pytest.mark.parametrize("phase", ["vpl_generation", "preprocess"])
@@ -237,16 +237,16 @@ def test_cancel_stops_the_set_up_phases(phase, tmp_path):
 
     stopped = renderer.render(settings, cancel=cancel)
     assert stopped.cancelled and len(calls) == 1  # the first check stopped it
-    assert stopped.stats["tiles_done"] == 0
+    assert stopped.stats.tiles_done == 0
     assert not stopped.alpha.any() and not stopped.radiance.any()
     assert list(tmp_path.iterdir()) == []  # no grid file
     full = renderer.render(settings)
-    assert not full.cancelled and full.stats["tiles_done"] == full.stats["tiles"]
+    assert not full.cancelled and full.stats.tiles_done == full.stats.tiles
     assert full.alpha.any()
     if indirect:
-        assert full.stats["vpls"] > 0
+        assert full.stats.vpls > 0
     else:
-        assert full.stats["visibility_grid"] and not full.stats["visibility_from_cache"]
+        assert full.stats.visibility_grid and not full.stats.visibility_from_cache
         assert len(list(tmp_path.iterdir())) == 1
 
 
@@ -255,7 +255,7 @@ def test_antialiasing_samples_average_to_the_pixel():
     renderer = Renderer(scene)
     centre = renderer.render(RenderSettings(spp=1, visibility_grid=False))
     aa = renderer.render(RenderSettings(spp=16, filter="gaussian", filter_width=1.5, visibility_grid=False))
-    assert aa.stats["samples"] == 16 * 32 * 24
+    assert aa.stats.samples == 16 * 32 * 24
     # Same overall brightness; different at edges.
     ratio = aa.radiance.mean() / centre.radiance.mean()
     assert 0.95 < ratio < 1.05
@@ -303,7 +303,7 @@ def test_visibility_grid_keeps_the_targets(scene_and_reference, mode, grid_cache
     rel_default, _ = _relative_errors(default, reference)
     rel_plain, _ = _relative_errors(plain, reference)
     assert rel_default.mean() <= rel_plain.mean() * 1.25 + 1e-3
-    assert default.stats["visibility_grid"]
+    assert default.stats.visibility_grid
 
 
 def test_visibility_grid_shrinks_cuts_in_deep_shadow(grid_cache):
@@ -314,11 +314,11 @@ def test_visibility_grid_shrinks_cuts_in_deep_shadow(grid_cache):
     plain = renderer.render(RenderSettings(block_cuts=False, visibility_grid=False))
     grid = renderer.render(RenderSettings(block_cuts=False, visibility_grid=True, visibility_grid_adaptive=False,
                                           visibility_cache_dir=grid_cache))
-    assert grid.stats["cut_mean"] < 0.7 * plain.stats["cut_mean"]
+    assert grid.stats.cut_mean < 0.7 * plain.stats.cut_mean
     # Built once, then reused from the cache by a new renderer of the scene.
     again = Renderer(scene).render(RenderSettings(block_cuts=False, visibility_grid=True,
                                                   visibility_grid_adaptive=False, visibility_cache_dir=grid_cache))
-    assert again.stats["visibility_from_cache"]
+    assert again.stats.visibility_from_cache
     np.testing.assert_array_equal(again.radiance, grid.radiance)
 
 
@@ -334,7 +334,7 @@ def test_lower_bounds_keep_the_targets(scene_and_reference, mode, grid_cache):
     assert np.percentile(rel, 99) <= 0.02, f"{name}/{mode}: p99 {np.percentile(rel, 99):.4f}"
     assert rel.mean() <= 0.005, f"{name}/{mode}: mean {rel.mean():.4f}"
     result = renderer.render(RenderSettings(max_cut=max_cut, **settings))
-    assert result.stats["shafts_tested"] > 0
+    assert result.stats.shafts_tested > 0
     if not settings.get("visibility_grid"):
         # The tighter (upper - lower) bounds still bound every pixel's error.
         # (Not with the grid: its sampled test can wrongly zero a bound.)
@@ -353,7 +353,7 @@ def test_grouped_shaft_proofs_keep_every_pixel_within_its_bound(fallback):
     fv.group_pixels, fv.point_fallback = 8, fallback
     result = renderer.render(RenderSettings(lower_bounds=True, block_cuts=False, max_cut=100000,
                                             visibility_grid=False))
-    assert result.stats["shafts_empty"] > 0
+    assert result.stats.shafts_empty > 0
     assert_within_cut_bound(result, reference)
     renderer.close()
 
@@ -363,14 +363,14 @@ def test_lower_bounds_shrink_cuts_and_save_rays():
     renderer = Renderer(scene)
     plain = renderer.render(RenderSettings(block_cuts=False, visibility_grid=False))
     lower = renderer.render(RenderSettings(lower_bounds=True, block_cuts=False, visibility_grid=False))
-    assert lower.stats["shafts_empty"] > 0
-    assert lower.stats["cut_mean"] < 0.85 * plain.stats["cut_mean"]
-    assert lower.stats["shadow_rays"] < plain.stats["shadow_rays"]
+    assert lower.stats.shafts_empty > 0
+    assert lower.stats.cut_mean < 0.85 * plain.stats.cut_mean
+    assert lower.stats.shadow_rays < plain.stats.shadow_rays
     # The one compatibility rule (settings.py): lower bounds asked for with
     # block cuts render with per-pixel cuts, and the render says so.
     both = renderer.render(RenderSettings(lower_bounds=True, block_cuts=True, visibility_grid=False))
     np.testing.assert_array_equal(both.radiance, lower.radiance)
-    assert not both.stats["block_cuts"] and both.stats["lower_bounds"]
+    assert not both.stats.block_cuts and both.stats.lower_bounds
     assert any("per-pixel cuts" in w for w in both.warnings) and not lower.warnings
     settings, notes = RenderSettings(lower_bounds=True, block_cuts=True).resolve()
     assert not settings.block_cuts and settings.lower_bounds and len(notes) == 1

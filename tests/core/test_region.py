@@ -45,11 +45,11 @@ def test_region_renders_only_the_region_and_equals_the_full_render(renderer, blo
                              progress=lambda f, tile: tiles.append((tile.x0, tile.y0, tile.x1, tile.y1)))
     inside = _inside(full.cut_size.shape)
     # no work outside the region
-    assert region.stats["pixels"] == inside.sum()
+    assert region.stats.pixels == inside.sum()
     assert np.all(region.cut_size[~inside] == 0) and np.all(region.shadow_rays[~inside] == 0)
     assert np.all(region.radiance[~inside] == 0) and np.all(region.alpha[~inside] == 0)
-    assert region.stats["shadow_rays"] == region.shadow_rays[inside].sum()
-    assert 0 < region.stats["shadow_rays"] < full.stats["shadow_rays"]
+    assert region.stats.shadow_rays == region.shadow_rays[inside].sum()
+    assert 0 < region.stats.shadow_rays < full.stats.shadow_rays
     for x0, y0, x1, y1 in tiles:
         assert X0 <= x0 and x1 <= X1 and Y0 <= y0 and y1 <= Y1
     assert np.all(region.cut_size[inside] > 0)

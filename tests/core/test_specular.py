@@ -109,7 +109,7 @@ def test_mirror_shows_the_scene_as_a_reflected_camera_sees_it():
     without = make_scene(_content(), CONTENT_MATS, mirrored_camera, **CONTENT_LIGHTS)
     a = render(with_mirror)
     b = render(without)
-    assert a.stats["secondary_points"] > 0.6 * W * H
+    assert a.stats.secondary_points > 0.6 * W * H
     seen = (b.alpha > 0) & (a.alpha > 0)
     assert seen.sum() > 0.6 * W * H
     # (silhouette pixels may differ: the reflected ray starts off the mirror)
@@ -269,7 +269,7 @@ def test_glossy_bounce_limit_zero_still_shows_emitters_but_shades_nothing():
                        look_at(eye, target), **CONTENT_LIGHTS)
     scene.world_color = np.float32([0.1, 0.2, 0.3])
     res = render(scene, glossy_bounces=0)
-    assert res.stats["secondary_points"] == 0
+    assert res.stats.secondary_points == 0
     assert np.all(res.alpha == 1)
     # every pixel shows either 0.8 of the world or unshaded (black) content
     vals = res.radiance.reshape(-1, 3)
@@ -305,7 +305,7 @@ def test_lightcuts_at_error_zero_equals_the_reference_with_specular_paths(block_
     ref = render(scene, reference=True)
     lc = render(scene, reference=False, error=0.0, max_cut=10 ** 6, block_cuts=block_cuts,
                 visibility_grid=False)
-    assert ref.stats["secondary_points"] > 100
+    assert ref.stats.secondary_points > 100
     assert (ref.emission.max(-1) > 0).sum() > 10
     np.testing.assert_allclose(lc.radiance, ref.radiance, rtol=2e-5, atol=1e-7)
     np.testing.assert_allclose(lc.emission, ref.emission)

@@ -167,10 +167,10 @@ def test_adaptive_render_against_the_reference_and_warm_cache(tmp_path):
     renderer = Renderer(scene, threads=1)
     ref = renderer.render(RenderSettings(reference=True, threads=1))
     cold = renderer.render(RenderSettings(error=0.005, threads=1, visibility_cache_dir=str(tmp_path)))
-    frame = cold.stats["visibility_frame"]
-    assert frame["cells_built"] > 0 and cold.stats["visibility_grid"]
+    frame = cold.stats.visibility_frame
+    assert frame["cells_built"] > 0 and cold.stats.visibility_grid
     warm = renderer.render(RenderSettings(error=0.005, threads=1, visibility_cache_dir=str(tmp_path)))
-    assert warm.stats["visibility_frame"]["cells_built"] == 0 and warm.stats["visibility_from_cache"]
+    assert warm.stats.visibility_frame["cells_built"] == 0 and warm.stats.visibility_from_cache
     np.testing.assert_array_equal(warm.radiance, cold.radiance)
     plain = renderer.render(RenderSettings(error=0.005, threads=1, visibility_grid=False))
     lum_ref = ref.radiance @ LUM
@@ -184,7 +184,7 @@ def test_adaptive_render_against_the_reference_and_warm_cache(tmp_path):
     assert rel(cold).mean() <= 1.1 * rel(plain).mean() + 1e-4, (rel(cold).mean(), rel(plain).mean())
     assert np.percentile(rel(cold), 99) <= 1.1 * np.percentile(rel(plain), 99) + 1e-3
     assert (rel(cold) > 0.1).sum() <= (rel(plain) > 0.1).sum()
-    assert cold.stats["cut_mean"] < plain.stats["cut_mean"]
+    assert cold.stats.cut_mean < plain.stats.cut_mean
     renderer.close()
 
 

@@ -52,15 +52,15 @@ def test_processes_give_the_image_of_threads_and_of_one_thread(scene, mode, tmp_
     procs = Renderer(scene, threads=2).render(_settings(mode, threads=2, processes=True, **cache))
     threads = Renderer(scene, threads=2).render(_settings(mode, threads=2, processes=False, **cache))
     one = Renderer(scene, threads=1).render(_settings(mode, threads=1, **cache))
-    assert procs.stats["workers"] == "2 processes" and not procs.warnings
-    assert threads.stats["workers"] == "2 threads" and one.stats["workers"] == "1 thread"
-    assert procs.stats["tiles_done"] == procs.stats["tiles"] == 9
+    assert procs.stats.workers == "2 processes" and not procs.warnings
+    assert threads.stats.workers == "2 threads" and one.stats.workers == "1 thread"
+    assert procs.stats.tiles_done == procs.stats.tiles == 9
     _assert_same(procs, threads)
     _assert_same(procs, one)
     for key in ("shadow_rays", "shafts_tested", "shafts_empty"):
-        assert procs.stats[key] == threads.stats[key] == one.stats[key], key
+        assert getattr(procs.stats, key) == getattr(threads.stats, key) == getattr(one.stats, key), key
     if mode == "lower_bounds":
-        assert procs.stats["shafts_empty"] > 0
+        assert procs.stats.shafts_empty > 0
 
 
 def test_work_in_the_workers_is_counted(scene):
@@ -69,9 +69,9 @@ def test_work_in_the_workers_is_counted(scene):
     renderer = Renderer(scene, threads=2)
     rays0, embree0 = renderer.tracer.rays_traced, renderer.tracer.cpu_seconds
     result = renderer.render(_settings("block_cuts", threads=2))
-    assert result.stats["workers"] == "2 processes"
+    assert result.stats.workers == "2 processes"
     camera_rays = scene.width * scene.height
-    assert renderer.tracer.rays_traced - rays0 == result.stats["shadow_rays"] + camera_rays
+    assert renderer.tracer.rays_traced - rays0 == result.stats.shadow_rays + camera_rays
     embree = renderer.tracer.cpu_seconds - embree0
     assert 0 < embree < renderer.worker_cpu_seconds
 
@@ -79,11 +79,11 @@ def test_work_in_the_workers_is_counted(scene):
 def test_cancel_stops_the_workers_and_keeps_the_finished_tiles(scene):
     renderer = Renderer(scene, threads=2)
     partial = renderer.render(_settings("block_cuts", threads=2, tile_size=8), cancel=lambda: True)
-    assert partial.cancelled and partial.stats["workers"] == "2 processes"
+    assert partial.cancelled and partial.stats.workers == "2 processes"
     # stopped at the first finished tile: at most the tiles in flight
-    assert 1 <= partial.stats["tiles_done"] <= 2 * workers.TILES_PER_WORKER < partial.stats["tiles"]
+    assert 1 <= partial.stats.tiles_done <= 2 * workers.TILES_PER_WORKER < partial.stats.tiles
     full = renderer.render(_settings("block_cuts", threads=2, tile_size=8))
-    assert not full.cancelled and full.stats["tiles_done"] == full.stats["tiles"]
+    assert not full.cancelled and full.stats.tiles_done == full.stats.tiles
     done = partial.alpha > 0
     assert done.any() and not done.all()
     np.testing.assert_array_equal(partial.radiance[done], full.radiance[done])
@@ -102,14 +102,14 @@ def test_a_worker_that_dies_leaves_the_render_to_threads(scene):
 
     result = renderer.render(_settings("block_cuts", threads=2, tile_size=8), progress=progress)
     assert killed and not result.cancelled
-    assert result.stats["tiles_done"] == result.stats["tiles"]
-    assert result.stats["workers"] == "2 threads"
+    assert result.stats.tiles_done == result.stats.tiles
+    assert result.stats.workers == "2 threads"
     assert len(result.warnings) == 1 and "rendered in threads" in result.warnings[0]
     assert "exited" in result.warnings[0]
     _assert_same(result, expected)
     # the next render starts new workers
     again = renderer.render(_settings("block_cuts", threads=2, tile_size=8))
-    assert again.stats["workers"] == "2 processes" and not again.warnings
+    assert again.stats.workers == "2 processes" and not again.warnings
     _assert_same(again, expected)
 
 
@@ -119,7 +119,7 @@ def test_without_a_python_interpreter_the_render_uses_threads(scene, monkeypatch
     workers.close_shared_pool()
     monkeypatch.setattr(sys, "executable", "/opt/blender/blender")
     result = Renderer(scene, threads=2).render(_settings("block_cuts", threads=2))
-    assert result.stats["workers"] == "2 threads"
+    assert result.stats.workers == "2 threads"
     assert len(result.warnings) == 1 and "no Python interpreter" in result.warnings[0]
     monkeypatch.undo()
     _assert_same(result, Renderer(scene, threads=1).render(_settings("block_cuts", threads=1)))
@@ -183,7 +183,7 @@ def test_the_benchmarks_count_the_workers_cpu():
     from tools.bench import core as bench, workers as bench_workers
     buf = io.StringIO()
     rows = bench.run([200], 160, 96, ref_pixels=64, error=0.02, max_cut=1000, threads=2, repeat=1, out=buf)
-    assert rows[0]["stats"]["workers"] == "2 processes" and "(whole render, 2 processes)" in buf.getvalue()
+    assert rows[0]["stats"].workers == "2 processes" and "(whole render, 2 processes)" in buf.getvalue()
     assert rows[0]["cpu"] >= rows[0]["embree_cpu"] > 0
     buf = io.StringIO()
     med = bench_workers.run(200, 160, 96, threads=2, repeat=1, out=buf)
@@ -211,7 +211,7 @@ def test_renders_in_two_threads_share_the_workers_one_at_a_time(scene):
         t.join(120)
     assert sorted(results) == [0, 1]
     for result in results.values():
-        assert result.stats["workers"] == "2 processes" and not result.warnings
+        assert result.stats.workers == "2 processes" and not result.warnings
         _assert_same(result, expected)
 
 
@@ -246,23 +246,23 @@ def test_workers_that_would_not_fit_in_memory_leave_the_render_to_threads(scene,
     with pytest.raises(workers.WorkerError, match="GiB"):
         workers.check_memory(2, setup)  # 2 x 150 MiB > half of 200 MiB
     result = Renderer(scene, threads=2).render(_settings("block_cuts", threads=2))
-    assert result.stats["workers"] == "2 threads"
+    assert result.stats.workers == "2 threads"
     assert len(result.warnings) == 1 and "would need about" in result.warnings[0]
     _assert_same(result, Renderer(scene, threads=1).render(_settings("block_cuts", threads=1)))
     monkeypatch.setattr(workers, "available_memory", lambda: None)  # (cannot be read: no check)
-    assert Renderer(scene, threads=2).render(_settings("block_cuts", threads=2)).stats["workers"] == "2 processes"
+    assert Renderer(scene, threads=2).render(_settings("block_cuts", threads=2)).stats.workers == "2 processes"
 
 
 def test_a_render_reports_the_cpu_its_workers_spent(scene, monkeypatch):
-    """stats['worker_cpu_seconds']: what the benchmarks add to this process's
+    """stats.worker_cpu_seconds: what the benchmarks add to this process's
     CPU time (bench_extensions, the add-on's bench_gi against Cycles)."""
     renderer = Renderer(scene, threads=2)
     before = renderer.worker_cpu_seconds
     procs = renderer.render(_settings("block_cuts", threads=2))
-    assert procs.stats["worker_cpu_seconds"] == pytest.approx(renderer.worker_cpu_seconds - before)
-    assert procs.stats["worker_cpu_seconds"] > 0
+    assert procs.stats.worker_cpu_seconds == pytest.approx(renderer.worker_cpu_seconds - before)
+    assert procs.stats.worker_cpu_seconds > 0
     threads = renderer.render(_settings("block_cuts", threads=2, processes=False))
-    assert threads.stats["worker_cpu_seconds"] == 0
+    assert threads.stats.worker_cpu_seconds == 0
     # bench_extensions' CPU column with this process's clock stopped: the
     # workers' CPU alone, more than 0
     from tools.bench import extensions as bench_extensions
@@ -287,10 +287,10 @@ def test_esc_stops_a_long_tile_by_stopping_its_workers():
     t0 = time.perf_counter()
     stopped = renderer.render(slow, cancel=lambda: True)
     elapsed = time.perf_counter() - t0
-    assert stopped.cancelled and stopped.stats["tiles_done"] == 0
+    assert stopped.cancelled and stopped.stats.tiles_done == 0
     assert elapsed < 10 * workers.CANCEL_GRACE + 5, elapsed
     full = renderer.render(_settings("block_cuts", threads=2, tile_size=32))
-    assert full.stats["workers"] == "2 processes" and full.stats["tiles_done"] == full.stats["tiles"] == 8
+    assert full.stats.workers == "2 processes" and full.stats.tiles_done == full.stats.tiles == 8
 
 
 def test_a_set_up_that_cannot_be_pickled_leaves_the_render_to_threads():
@@ -300,9 +300,9 @@ def test_a_set_up_that_cannot_be_pickled_leaves_the_render_to_threads():
     expected = Renderer(scene, threads=1).render(_settings("block_cuts", threads=1))
     scene.note = lambda: None  # (pickle cannot send a lambda)
     result = Renderer(scene, threads=2).render(_settings("block_cuts", threads=2))
-    assert result.stats["workers"] == "2 threads"
+    assert result.stats.workers == "2 threads"
     assert len(result.warnings) == 1 and "cannot be sent" in result.warnings[0]
     _assert_same(result, expected)
     again = Renderer(testscenes.room_with_point_lights(400, 48, 36), threads=2).render(
         _settings("block_cuts", threads=2))
-    assert again.stats["workers"] == "2 processes"
+    assert again.stats.workers == "2 processes"

@@ -159,7 +159,7 @@ def main(argv=None) -> int:
     setup = renderer.light_setup(settings)
     grid = renderer.visibility_grid(cache, setup)
     grid_build = float(grid.stats.get("seconds", 0.0))   # (as built, also when loaded from the cache)
-    first = dict(renderer.timings)
+    first = renderer.times.as_dict()
     print(f"client set-up: {time.perf_counter() - t0:.1f} s; {setup.scene.n_vpl} VPLs "
           f"{first.get('vpl_generation', 0):.1f} s, trees {first.get('tree_build', 0):.2f} s, "
           f"visibility grid {first.get('preprocess', 0):.1f} s ({'from the cache, ' if grid.from_cache else ''}"
@@ -184,7 +184,7 @@ def main(argv=None) -> int:
             walls[n].append(wall)
             pools[n] = pool
             results[n] = result
-            print(f"local:{n}: {wall:.2f} s wall, {result.stats['worker_cpu_seconds']:.1f} s CPU on the workers, "
+            print(f"local:{n}: {wall:.2f} s wall, {result.stats.worker_cpu_seconds:.1f} s CPU on the workers, "
                   f"scatter {pool.stats['scatter_seconds']:.3f} s")
     import numpy as np
     assert np.array_equal(results[1].radiance, results[2].radiance)
@@ -205,7 +205,7 @@ def main(argv=None) -> int:
     print(f"per tile: worker CPU mean {statistics.mean(pool.tile_cpu):.3f} s (max {max(pool.tile_cpu):.3f}), "
           f"client {1000 * statistics.mean(pool.client_tile):.2f} ms CPU; worker BVH build {bvh_seconds:.3f} s")
     print(f"client before the tiles (camera rays, shading points): {pool.client_serial_cpu:.2f} s CPU "
-          f"({res.stats['time_camera_rays']:.2f} s wall); during the tiles: {pool.client_during_cpu:.2f} s CPU "
+          f"({res.stats.times.camera_rays:.2f} s wall); during the tiles: {pool.client_during_cpu:.2f} s CPU "
           f"beside the per-tile bookkeeping (Dask's client thread) over {pool.t_run:.1f} s wall")
 
     # -- the model ---------------------------------------------------------------

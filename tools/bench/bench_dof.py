@@ -52,8 +52,8 @@ def main(argv=None):
             renderer.close()
             s = result.stats
             print(f"block cuts {'on ' if block_cuts else 'off'} {label:8s}: {seconds:7.2f} s, "
-                  f"{1e6 * seconds / s['samples']:6.1f} us/sample, cut {s['cut_mean']:6.1f}, "
-                  f"{s['shadow_rays'] / s['samples']:6.1f} shadow rays/sample", flush=True)
+                  f"{1e6 * seconds / s.samples:6.1f} us/sample, cut {s.cut_mean:6.1f}, "
+                  f"{s.shadow_rays / s.samples:6.1f} shadow rays/sample", flush=True)
 
 
 if __name__ == "__main__":

@@ -84,13 +84,13 @@ def scaling(args):
         renderer.close()
         dt, res = best
         s = res.stats
-        n2 = s["secondary_points"]
+        n2 = s.secondary_points
         if base_total is None:
             base_total = dt
         extra = dt - base_total
         per = 1e6 * extra / n2 if n2 else float("nan")
-        print(f"{half:8.1f} {n2:8d} {n2 / s['pixels']:7.3f} {s['specular_rays']:9d} "
-              f"{s['time_camera_rays']:8.3f} {dt:8.3f} {extra:8.3f} {per:9.1f}", flush=True)
+        print(f"{half:8.1f} {n2:8d} {n2 / s.pixels:7.3f} {s.specular_rays:9d} "
+              f"{s.times.camera_rays:8.3f} {dt:8.3f} {extra:8.3f} {per:9.1f}", flush=True)
 
 
 def conference(args):
@@ -146,10 +146,10 @@ def conference(args):
         raise SystemExit(f"Lightcuts render failed: {record['error']}")
     img = read_rgb(args.out)
     e = _errors(img, ref)
-    stats = record.get("stats", {})
+    stats = record.get("stats")
     print(f"Lightcuts ({os.path.dirname(engine.__file__)}): {dt:.1f} s, mean |rel err| "
           f"{100 * e['mean_rel_err']:.2f}%, bias {100 * e['bias']:+.2f}%, p95 {100 * e['p95']:.1f}%, "
-          f"{e['pixels']} px, secondary points {stats.get('secondary_points', 'n/a')}", flush=True)
+          f"{e['pixels']} px, secondary points {getattr(stats, 'secondary_points', 'n/a')}", flush=True)
 
 
 def main(argv=None):

@@ -145,8 +145,8 @@ def main(argv=None):
     print(f"{args.width}x{args.height}, {args.lights} lights: plain colours {t_plain:.2f} s "
           f"(surfaces {s_plain:.3f} s), textured + normal-mapped + nodes {t_tex:.2f} s "
           f"(surfaces {s_tex:.3f} s, {100 * s_tex / t_tex:.1f}% of the render); "
-          f"overhead {100 * overhead:+.1f}% (target <= 15%); cut mean {r_plain.stats['cut_mean']:.1f} vs "
-          f"{r_tex.stats['cut_mean']:.1f}")
+          f"overhead {100 * overhead:+.1f}% (target <= 15%); cut mean {r_plain.stats.cut_mean:.1f} vs "
+          f"{r_tex.stats.cut_mean:.1f}")
 
 
 if __name__ == "__main__":

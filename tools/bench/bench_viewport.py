@@ -138,7 +138,7 @@ def main(argv=None) -> int:
             if rec.get("error"):
                 raise SystemExit(rec["error"])
             print(f"{label:<18} {time.perf_counter() - t:6.2f} s (engine total "
-                  f"{rec['stats']['time_blender_total']:.2f} s, {rec['stats'].get('workers')})", flush=True)
+                  f"{rec['times'].blender_total:.2f} s, {rec['stats'].workers})", flush=True)
     if results:
         first = np.array([f for f, _ in results])
         full = np.array([f for _, f in results])

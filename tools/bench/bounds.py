@@ -99,7 +99,7 @@ def bench_refine(repeat: int, n_points: int = 8192) -> None:
         if wall < best:
             best, best_res = wall, res
     nodes = int(best_res.cut_size.sum())
-    phases = ", ".join(f"{k} {v / nodes * 1e9:.0f}" for k, v in sorted(best_res.timings.items()))
+    phases = ", ".join(f"{k} {v / nodes * 1e9:.0f}" for k, v in sorted(best_res.stats.times.as_dict().items()) if v)
     print(f"refine_cuts: {len(points)} points of room_with_point_lights(4000, 128, 96), error 0.02: "
           f"cut mean {best_res.cut_size.mean():.1f}, {nodes} cut nodes, "
           f"{best * 1e3:.0f} ms = {best / nodes * 1e9:.0f} ns per cut node ({phases})")

@@ -26,7 +26,7 @@ time Embree spends on its rays. Two measures of the last:
 - CPU / Embree CPU: the CPU time over the whole render (camera rays,
   tiles, everything, all threads: time.process_time of this process, plus
   every second the worker processes report, their start-up and BVH builds
-  included: stats["worker_cpu_seconds"]) against the CPU time inside
+  included: stats.worker_cpu_seconds) against the CPU time inside
   Embree's calls (camera and shadow rays, in this process and the workers:
   Tracer.cpu_seconds). Waits count on neither side, and the whole render
   counts, so this is the stricter one; it is the one checked.
@@ -85,11 +85,11 @@ def run(sizes, width, height, ref_pixels, error, max_cut, threads, block_cuts=No
                                                 block_cuts=block_cuts, visibility_grid=False,
                                                 processes=processes))
             t_lcs.append(time.perf_counter() - t0)
-            cpus.append(time.process_time() - c0 + lc.stats["worker_cpu_seconds"])
+            cpus.append(time.process_time() - c0 + lc.stats.worker_cpu_seconds)
             embree_cpus.append(renderer.tracer.cpu_seconds - e0)
             s = lc.stats
-            works.append(s["time_cut_selection"] + s["time_shading"] + s["time_shadow_rays"])
-            embrees.append(s["time_shadow_rays"])
+            works.append(s.times.cut_selection + s.times.shading + s.times.shadow_rays)
+            embrees.append(s.times.shadow_rays)
             t0 = time.perf_counter()
             ref = renderer.render(RenderSettings(reference=True, threads=threads, processes=processes),
                                   pixels=subset)
@@ -110,7 +110,7 @@ def run(sizes, width, height, ref_pixels, error, max_cut, threads, block_cuts=No
         cpu_ratios = [c / max(e, 1e-9) for c, e in zip(cpus, embree_cpus)]
         scale = t_ref / t_ref_run
         pair_speedups = [tr * scale / tl for tl, tr in zip(t_lcs, t_refs)]
-        row = dict(n=n, cut_mean=s["cut_mean"], cut_max=s["cut_max"], rays=s["shadow_rays_per_pixel"],
+        row = dict(n=n, cut_mean=s.cut_mean, cut_max=s.cut_max, rays=s.shadow_rays_per_pixel,
                    t_lc=t_lc, t_ref=t_ref, speedup=t_ref / t_lc, mean=100 * rel.mean(),
                    p99=100 * np.percentile(rel, 99), p999=100 * np.percentile(rel, 99.9),
                    embree=embree, work=work, stats=s, cpu=float(np.median(cpus)),
@@ -121,12 +121,12 @@ def run(sizes, width, height, ref_pixels, error, max_cut, threads, block_cuts=No
               f"{row['rays']:6.1f} shadow rays/px | lightcuts {t_lc:7.1f} s | ref {t_ref:8.1f} s | "
               f"speedup {row['speedup']:6.1f}x | rel. error mean {row['mean']:.2f}% p99 {row['p99']:.2f}% "
               f"p99.9 {row['p999']:.2f}%{scaled}", file=out, flush=True)
-        print(f"         phases: tree {s['time_tree_build']:.2f} s, bvh {s['time_bvh_build']:.2f} s, "
-              f"camera rays {s['time_camera_rays']:.2f} s, cut selection {s['time_cut_selection']:.1f} s, "
-              f"shading {s['time_shading']:.1f} s, shadow rays (embree) {s['time_shadow_rays']:.1f} s | "
+        print(f"         phases: tree {s.times.tree_build:.2f} s, bvh {s.times.bvh_build:.2f} s, "
+              f"camera rays {s.times.camera_rays:.2f} s, cut selection {s.times.cut_selection:.1f} s, "
+              f"shading {s.times.shading:.1f} s, shadow rays (embree) {s.times.shadow_rays:.1f} s | "
               f"lightcuts work / embree time = {work / max(row['embree'], 1e-9):.2f}x",
               file=out, flush=True)
-        print(f"         CPU: lightcuts {row['cpu']:.1f} s (whole render, {s['workers']}), in Embree "
+        print(f"         CPU: lightcuts {row['cpu']:.1f} s (whole render, {s.workers}), in Embree "
               f"{row['embree_cpu']:.1f} s (camera + shadow rays): CPU / Embree CPU = {row['cpu_ratio']:.2f}x",
               file=out, flush=True)
         if len(t_lcs) > 1:

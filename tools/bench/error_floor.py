@@ -86,12 +86,12 @@ def run(names, floors, ref_pixels, width, height, per_pixel=False, out=sys.stdou
             t0, c0 = time.perf_counter(), time.process_time()
             res = renderer.render(settings)
             wall = time.perf_counter() - t0
-            cpu = time.process_time() - c0 + res.stats["worker_cpu_seconds"]
+            cpu = time.process_time() - c0 + res.stats.worker_cpu_seconds
             s = res.stats
             full = (res.cut_size[res.alpha > 0] >= settings.max_cut).mean()
             lum = res.radiance[ys, xs] @ LUM
-            floor_lum = s["error_floor_luminance"]
-            white = s["frame_white"]
+            floor_lum = s.error_floor_luminance
+            white = s.frame_white
             above = hit & (lum_ref >= floor_lum) & (lum_ref > 0)
             below = hit & ~above
             rel = np.abs(lum - lum_ref)[above] / lum_ref[above]
@@ -100,10 +100,10 @@ def run(names, floors, ref_pixels, width, height, per_pixel=False, out=sys.stdou
             d = np.abs(tonemap(res.radiance[ys, xs][None], exposure).astype(int)
                        - tonemap(ref_rgb[None], exposure).astype(int)).max(axis=-1)[0]
             if base is None:
-                base = (s["cut_mean"], wall, cpu)
+                base = (s.cut_mean, wall, cpu)
             white_text = f"{floor_lum / white:.0e} of white" if white > 0 else "off"
-            print(f"  floor {floor:<7g} ({white_text:>12s}) | cut {s['cut_mean']:6.1f} "
-                  f"({100 * (s['cut_mean'] / base[0] - 1):+4.0f}%) full {100 * full:4.1f}% | wall {wall:6.2f} s "
+            print(f"  floor {floor:<7g} ({white_text:>12s}) | cut {s.cut_mean:6.1f} "
+                  f"({100 * (s.cut_mean / base[0] - 1):+4.0f}%) full {100 * full:4.1f}% | wall {wall:6.2f} s "
                   f"({100 * (wall / base[1] - 1):+4.0f}%) cpu {cpu:6.2f} s ({100 * (cpu / base[2] - 1):+4.0f}%) | "
                   f"above floor {above.sum()} px: rel err mean {100 * rel.mean():.2f}% p99 "
                   f"{100 * np.percentile(rel, 99):.2f}% max {100 * rel.max():.1f}%, >4% {int((rel > 0.04).sum())} | "

@@ -98,13 +98,13 @@ def run(scenes, width, height, ref_pixels, error, out=sys.stdout, repeat=1, mode
                                                             **settings))
                 wall[mode].append(time.perf_counter() - t0)
                 # (this process and the worker processes)
-                cpu[mode].append(time.process_time() - c0 + last[mode].stats["worker_cpu_seconds"])
+                cpu[mode].append(time.process_time() - c0 + last[mode].stats.worker_cpu_seconds)
         base = None
         for mode in modes:
             res = last[mode]
             lum = res.radiance[ys, xs] @ LUMINANCE64
             rel = np.abs(lum - lum_ref)[lit] / lum_ref[lit]
-            cut, t, c = res.stats["cut_mean"], float(np.median(wall[mode])), float(np.median(cpu[mode]))
+            cut, t, c = res.stats.cut_mean, float(np.median(wall[mode])), float(np.median(cpu[mode]))
             if base is None:
                 base = (cut, t, c)
             print(f"{name:11s} {mode:16s} | cut {cut:6.1f} ({100 * (cut / base[0] - 1):+5.0f}%) | "

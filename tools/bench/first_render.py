@@ -97,7 +97,7 @@ def _timed(scene, settings, threads):
         t0, c0 = time.perf_counter(), time.process_time()
         res = renderer.render(settings)
         wall = time.perf_counter() - t0
-        cpu = time.process_time() - c0 + res.stats["worker_cpu_seconds"]
+        cpu = time.process_time() - c0 + res.stats.worker_cpu_seconds
     finally:
         renderer.close()
     return res, wall, cpu
@@ -121,10 +121,10 @@ def run(names, modes, threads=None, repeat=1, out=sys.stdout):
                 cache_dir = tempfile.mkdtemp(prefix="lightcuts-first-render-")
                 for label, kw, cold in ROWS[mode]:
                     res, wall, cpu = _timed(scene, RenderSettings(visibility_cache_dir=cache_dir, **kw), threads)
-                    frame = res.stats.get("visibility_frame") or {}
+                    frame = res.stats.visibility_frame or {}
                     runs.setdefault(label, []).append(dict(
-                        wall=wall, cpu=cpu, pre=res.stats["time_preprocess"], pre_cpu=frame.get("seconds", 0.0),
-                        cut=res.stats["cut_mean"], frame=frame, grid=res.stats["visibility_grid"]))
+                        wall=wall, cpu=cpu, pre=res.stats.times.preprocess, pre_cpu=frame.get("seconds", 0.0),
+                        cut=res.stats.cut_mean, frame=frame, grid=res.stats.visibility_grid))
         med = {label: {k: float(np.median([r[k] for r in rs])) for k in ("wall", "cpu", "pre", "pre_cpu", "cut")}
                for label, rs in runs.items()}
         for mode in modes:
@@ -148,7 +148,7 @@ def run(names, modes, threads=None, repeat=1, out=sys.stdout):
 
 
 def res_cells(res) -> str:
-    return "whole grid" if res.stats.get("visibility_grid") else "-"
+    return "whole grid" if res.stats.visibility_grid else "-"
 
 
 def main(argv=None) -> int:

@@ -38,6 +38,7 @@ plus the CPU seconds of its worker processes (stats "worker_cpu_seconds").
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import hashlib
 import importlib
 import json
@@ -160,7 +161,8 @@ def timed_engine_render(scene):
     record = engine.LAST_RENDER
     if record.get("error"):
         raise RuntimeError(f"Lightcuts render failed: {record['error']}")
-    stats = dict(record["stats"])
+    stats = record["stats"].as_dict()   # (a flat dict: the figures this benchmark prints and saves)
+    stats.update({f"time_{k}": v for k, v in dataclasses.asdict(record["times"]).items()})
     stats["time_wall"] = elapsed
     stats["time_cpu"] = cpu + float(stats.get("worker_cpu_seconds", 0.0))
     return read_rgb(scene.render.filepath), stats, record

@@ -64,15 +64,15 @@ def run(scenes, width, height, ref_pixels, error, out=sys.stdout):
         rel = np.abs(y_lc - y_ref)[lit] / y_ref[lit]
         d, g = direct.stats, gi.stats
         share = float((gi.indirect @ LUMINANCE64).sum() / max((gi.radiance @ LUMINANCE64).sum(), 1e-30))
-        print(f"{name}: {d['lights']} direct lights + {g['vpls']} VPLs ({g['indirect_bounces']} bounces, "
-              f"traced in {g['time_vpl_generation']:.2f} s; clamp {g['vpl_clamp']:.3g} m removes "
-              f"{100 * g['vpl_clamped_energy']:.2f}% of the indirect light; indirect = {100 * share:.1f}% "
+        print(f"{name}: {d.lights} direct lights + {g.vpls} VPLs ({g.indirect_bounces} bounces, "
+              f"traced in {g.times.vpl_generation:.2f} s; clamp {g.vpl_clamp:.3g} m removes "
+              f"{100 * g.vpl_clamped_energy:.2f}% of the indirect light; indirect = {100 * share:.1f}% "
               f"of the image)", file=out)
-        print(f"  direct only : cut mean {d['cut_mean']:6.1f} max {d['cut_max']:4d} | "
-              f"{d['shadow_rays_per_pixel']:6.1f} rays/px | {t_direct:7.1f} s", file=out)
-        print(f"  + indirect  : cut mean {g['cut_mean']:6.1f} max {g['cut_max']:4d} | "
-              f"{g['shadow_rays_per_pixel']:6.1f} rays/px | {t_gi:7.1f} s | lights x{g['lights'] / d['lights']:.1f}, "
-              f"cut x{g['cut_mean'] / d['cut_mean']:.2f}, time x{t_gi / t_direct:.2f}", file=out)
+        print(f"  direct only : cut mean {d.cut_mean:6.1f} max {d.cut_max:4d} | "
+              f"{d.shadow_rays_per_pixel:6.1f} rays/px | {t_direct:7.1f} s", file=out)
+        print(f"  + indirect  : cut mean {g.cut_mean:6.1f} max {g.cut_max:4d} | "
+              f"{g.shadow_rays_per_pixel:6.1f} rays/px | {t_gi:7.1f} s | lights x{g.lights / d.lights:.1f}, "
+              f"cut x{g.cut_mean / d.cut_mean:.2f}, time x{t_gi / t_direct:.2f}", file=out)
         print(f"  reference   : {t_ref:9.1f} s (on {len(subset)} pixels, time scaled "
               f"x{width * height / len(subset):.1f}) | speedup {t_ref / t_gi:.1f}x | error vs reference: "
               f"mean {100 * rel.mean():.2f}% p99 {100 * np.percentile(rel, 99):.2f}% "

@@ -92,7 +92,7 @@ def run(n_lights, width, height, threads, repeat, block_cuts=True, out=sys.stdou
     r = renderers[modes[2][0]]
     t0 = time.perf_counter()
     first = r.render(settings(threads, True))
-    print(f"# {time.perf_counter() - t0:.2f} s ({first.stats['workers']})", file=out, flush=True)
+    print(f"# {time.perf_counter() - t0:.2f} s ({first.stats.workers})", file=out, flush=True)
     rows = {name: [] for name, _, _ in modes}
     for _ in range(max(repeat, 1)):
         for name, t, processes in modes:
@@ -106,7 +106,7 @@ def run(n_lights, width, height, threads, repeat, block_cuts=True, out=sys.stdou
             same = bool(np.array_equal(res.radiance, first.radiance))
             rows[name].append((wall, cpu, embree))
             print(f"{name:14s} wall {wall:6.2f} s | CPU {cpu:6.2f} s | Embree CPU {embree:5.2f} s | "
-                  f"CPU / Embree CPU {cpu / max(embree, 1e-9):.2f}x | {res.stats['workers']}"
+                  f"CPU / Embree CPU {cpu / max(embree, 1e-9):.2f}x | {res.stats.workers}"
                   f"{'' if same else ' | IMAGE DIFFERS'}", file=out, flush=True)
     med = {name: np.median(np.array(v), axis=0) for name, v in rows.items()}
     thr, proc = med[modes[1][0]], med[modes[2][0]]
