@@ -173,7 +173,7 @@ def test_error_zero_equals_reference_with_every_rule(mode):
     scale = reference.radiance.max()
     assert scale > 0
     np.testing.assert_allclose(exact.radiance, reference.radiance, rtol=1e-5, atol=1e-6 * scale)
-    assert exact.stats["shadow_rays"] <= reference.stats["shadow_rays"]
+    assert exact.stats.shadow_rays <= reference.stats.shadow_rays
     # and at the default error, within a few percent (the criterion holds per point)
     approx = _render(scene, **MODES[mode])
     lum = np.array([0.2126, 0.7152, 0.0722])
@@ -190,7 +190,7 @@ def test_unlinked_points_refine_nothing_of_the_unlinked_trees():
     linked = _render(scene.validate(), block_cuts=False, visibility_grid=False)
     scene.light_set_receivers = None
     free = _render(scene.validate(), block_cuts=False, visibility_grid=False)
-    assert linked.stats["shadow_rays"] < free.stats["shadow_rays"]
+    assert linked.stats.shadow_rays < free.stats.shadow_rays
 
 
 def test_light_set_fields_validate_and_round_trip(tmp_path):
