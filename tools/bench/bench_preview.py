@@ -65,9 +65,9 @@ def main(argv=None) -> int:
                 if rec.get("error"):
                     raise SystemExit(f"{what} preview failed: {rec['error']}")
                 s = rec["stats"]
-                print(f"{label:<9} {what:<8} run {run + 1}: {seconds:6.2f} s (engine {s['time_blender_total']:.2f} s)"
-                      f" | {s['width']}x{s['height']} | {s['lights']} lights | {s['samples']} samples"
-                      f" | cut {s['cut_mean']:.0f} | error {s['error']:.3g}", flush=True)
+                print(f"{label:<9} {what:<8} run {run + 1}: {seconds:6.2f} s (engine {rec['times'].blender_total:.2f} s)"
+                      f" | {s.width}x{s.height} | {s.lights} lights | {s.samples} samples"
+                      f" | cut {s.cut_mean:.0f} | error {s.error:.3g}", flush=True)
                 times.append((what, seconds))
         return times
 
