@@ -51,6 +51,7 @@ metres; None = unfiltered) selects the image textures' mip levels.
 from __future__ import annotations
 
 import dataclasses
+import json
 
 import numpy as np
 
@@ -150,16 +151,95 @@ def evaluate_surface(scene, hit: SurfaceHit) -> SurfaceSample:
     if rows_all.size == 0:
         return near_specular_to_mirror(sample)
     sample.normal = np.array(hit.normal, np.float32, copy=True)
-    # group the programmed points by material: one argsort, one split
-    order = rows_all[np.argsort(mat[rows_all], kind="stable")]
-    sorted_mat = mat[order]
-    cuts = np.flatnonzero(np.diff(sorted_mat)) + 1
+    # group the programmed points by material (materials of one batch,
+    # _batches, count as one): one argsort, one split
+    batch_of, batches = _batches(scene)
+    key = np.where(batch_of[mat[rows_all]] >= 0, batch_of[mat[rows_all]] - len(batch_of), mat[rows_all])
+    sort = np.argsort(key, kind="stable")
+    order, sorted_key = rows_all[sort], key[sort]
+    cuts = np.flatnonzero(np.diff(sorted_key)) + 1
     for rows in np.split(order, cuts):
-        terms = shader_nodes.evaluate(programs[int(mat[rows[0]])], _context(scene, hit, rows))
+        m = int(mat[rows[0]])
+        if batch_of[m] >= 0:
+            terms = batches[batch_of[m]].evaluate(_context(scene, hit, rows), mat[rows])
+        else:
+            terms = shader_nodes.evaluate(programs[m], _context(scene, hit, rows))
         for name in ("diffuse", "specular", "exponent", "normal", "alpha", "emission", "transmission",
                      "transmission_reflection", "ior"):
             getattr(sample, name)[rows] = getattr(terms, name)
     return near_specular_to_mirror(sample)
+
+
+# Closure operations whose every argument goes through shader_nodes._f /
+# _v / _normal_arg, so that a constant may be given per point (_Batch).
+BATCH_OPS = frozenset({"principled", "bsdf_diffuse", "bsdf_glossy", "emission", "transparent",
+                       "dielectric", "mix_shader", "add_shader"})
+
+
+class _Batch:
+    """Node programs of several materials that differ only in their
+    constant arguments (the same closures, wired alike, reading no
+    per-point input): evaluated in one pass over all their points, each
+    constant taken per point from its material's row (ops (j, kind, out,
+    slots, params); a slot is ('r', register), None, or ('c', table) with
+    table (M, C) float32, a row per material of the scene)."""
+
+    def __init__(self, template, n_registers, surface):
+        self.template, self.n_registers, self.surface = template, n_registers, surface
+
+    def evaluate(self, ctx, mat) -> "shader_nodes.Terms":
+        """The terms at ctx's points, mat (P,) their materials."""
+        regs: list = [None] * self.n_registers
+        for kind, out, slots, params in self.template:
+            args = [regs[v] if tag == "r" else (None if tag is None else np.take(v, mat, axis=0))
+                    for tag, v in slots]
+            for k, value in enumerate(shader_nodes.OPS[kind].fn(ctx, args, params)):
+                regs[out + k] = value
+        bundle = regs[self.surface]
+        if not isinstance(bundle, shader_nodes.Bundle):
+            bundle = shader_nodes.Bundle.zeros(ctx.n)
+        return shader_nodes.resolve(bundle, ctx.normal)
+
+
+def _batches(scene) -> tuple:
+    """(batch_of (M,) int, batches): the _Batch of each material whose
+    program is made only of BATCH_OPS, reads no attribute or texture and
+    shares its structure (ops, wiring, settings, constants' sizes) with
+    another material's (-1 for the others). Kept on the Scene object."""
+    cached = getattr(scene, "_program_batches", None)
+    if cached is not None:
+        return cached
+    programs = _programs(scene)
+    groups: dict = {}
+    for m, program in enumerate(programs):
+        if (program is None or program.attributes or program.textures
+                or any(op.kind not in BATCH_OPS for op in program.ops)):
+            continue
+        shape = tuple((op.kind, op.out, json.dumps(op.params, sort_keys=True),
+                       tuple(("r", a) if isinstance(a, int) else (None if a is None else ("c", len(a)))
+                             for a in op.args)) for op in program.ops)
+        groups.setdefault((shape, program.n_registers, program.surface), []).append(m)
+    batch_of = np.full(len(programs), -1, np.int64)
+    batches = []
+    for (shape, n_registers, surface), members in groups.items():
+        if len(members) < 2:
+            continue
+        template = []
+        for j, (kind, out, params, slots) in enumerate(shape):
+            filled = []
+            for k, slot in enumerate(slots):
+                if slot is not None and slot[0] == "c":
+                    table = np.zeros((len(programs), slot[1]), np.float32)
+                    for m in members:
+                        table[m] = np.asarray(programs[m].ops[j].args[k], np.float32)
+                    filled.append(("c", table))
+                else:
+                    filled.append(slot if slot is not None else (None, None))
+            template.append((kind, out, filled, json.loads(params)))
+        batch_of[members] = len(batches)
+        batches.append(_Batch(template, n_registers, surface))
+    scene._program_batches = (batch_of, batches)
+    return scene._program_batches
 
 
 # Node operations whose outputs are the same at every point when their

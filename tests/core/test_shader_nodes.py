@@ -4,6 +4,7 @@ levels), programs evaluated per point through surface.evaluate_surface,
 .npz round trips, and the exact reference against Lightcuts at error 0
 with a textured, normal-mapped material."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -12,7 +13,7 @@ import pytest
 from lightcuts_core import shader_nodes as sn
 from lightcuts_core import testscenes
 from lightcuts_core.render import Renderer, RenderSettings
-from lightcuts_core.scene import SceneError, load_scene, save_scene
+from lightcuts_core.scene import SceneError, face_normals, load_scene, save_scene
 from lightcuts_core.surface import SurfaceHit, evaluate_surface
 from lightcuts_core.textures import ImageTexture, build_pyramid, lookup
 
@@ -214,3 +215,48 @@ def test_principled_terms_finite_at_every_roughness(roughness):
     assert np.all((terms.specular >= 0) & (terms.specular <= 1))
     a = sn.phong_albedo(mu, np.full(7, 1.05))
     assert np.all(np.isfinite(a)) and np.all(a > 0)
+
+
+def test_materials_alike_are_evaluated_in_one_batch(monkeypatch):
+    """Programs that differ only in their constants (surface._batches: the
+    same closures wired alike, no per-point input) are evaluated together,
+    each point with its material's constants: the terms equal those of one
+    evaluation per material, bit for bit; a textured program is not batched."""
+    import lightcuts_core.surface as surface
+    scene = _plane_scene(None, [ImageTexture("c", checker(4))])
+    m = scene.mat_diffuse.shape[0]
+    assert m >= 4
+    rng = np.random.default_rng(4)
+
+    def principled(i):
+        args = [rng.uniform(0, 1, 3).tolist(), [float(i % 2)], [float(rng.uniform(0.05, 1))], [1.45],
+                [float(rng.uniform(0.3, 1))], None, [0.5], [1.0, 1.0, 1.0], [0.0], [0.0, 0.0, 0.0], [0.0]]
+        return sn.Op("principled", 0, args)
+
+    progs = []
+    for i in range(m):
+        if i == 0:
+            progs.append(_textured_program().to_json())
+        elif i % 2:
+            progs.append(sn.Program([principled(i)], 1, 0).to_json())
+        else:   # a mix of a principled and a glossy closure
+            ops = [principled(i), sn.Op("bsdf_glossy", 1, [rng.uniform(0, 1, 3).tolist(), [0.3], None]),
+                   sn.Op("mix_shader", 2, [[float(rng.uniform(0, 1))], 0, 1])]
+            progs.append(sn.Program(ops, 3, 2).to_json())
+    scene = dataclasses.replace(scene, mat_program=tuple(progs)).validate()
+    batch_of, batches = surface._batches(scene)
+    assert batch_of[0] == -1 and len(batches) == 2 and np.all(batch_of[1:] >= 0)
+    tri = np.repeat(np.arange(scene.n_triangles), 3)
+    n = tri.size
+    u, v = rng.uniform(0, 0.5, n).astype(np.float32), rng.uniform(0, 0.5, n).astype(np.float32)
+    p = scene.tri_vertices[tri]
+    pos = ((1 - u - v)[:, None] * p[:, 0] + u[:, None] * p[:, 1] + v[:, None] * p[:, 2]).astype(np.float32)
+    nrm = np.repeat(face_normals(scene.tri_vertices), 3, axis=0)
+    d = rng.normal(size=(n, 3)).astype(np.float32)
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    hit = SurfaceHit(tri, u, v, pos, d, nrm, nrm, np.full(n, 1e-3, np.float32))
+    got = evaluate_surface(scene, hit)
+    monkeypatch.setattr(surface, "_batches", lambda sc: (np.full(m, -1), []))
+    want = evaluate_surface(dataclasses.replace(scene).validate(), hit)
+    for name in ("diffuse", "specular", "exponent", "normal", "alpha", "emission", "mirror"):
+        np.testing.assert_array_equal(getattr(got, name), getattr(want, name), err_msg=name)
