@@ -24,7 +24,7 @@ an error of at least FIRST_PASS_ERROR and at most FIRST_PASS_MAX_CUT nodes,
 without indirect light (``first_pass_settings``); the later passes use the
 given settings.
 
-A pass renders in bands of whole tile rows (about BAND_PIXELS each, one
+A pass renders in bands of whole tiles (about BAND_PIXELS each, one
 ``Renderer.render`` call with ``pixels``), through a tracer whose every ray
 batch checks for a change or ``stop()`` (``_CancellableTracer``): the tiles
 running in the threads stop at their next batch of camera or shadow rays
@@ -66,8 +66,10 @@ from .scene import Scene, with_camera
 # (there the light forest's rebuild and each render's fixed costs dominate);
 # (16, 4, 1) renders 1.07 x the full image's pixels in all, (8, 4, 2, 1) 1.33 x.
 DEFAULT_STRIDES = (16, 4, 1)
-# Pixels rendered per call of Renderer.render (one band of tile rows).
-BAND_PIXELS = 1 << 15
+# Pixels rendered per call of Renderer.render (a band of whole tiles): a
+# change waits for one band's camera rays (their materials and specular
+# paths). 16,384: 16 tiles of 32 px.
+BAND_PIXELS = 1 << 14
 # The first pass of a (re)start: its stride is doubled until it has at most
 # FIRST_PASS_PIXELS pixels (a 960x540 view: stride 32, 30 x 17 pixels;
 # 480x270: 16), and it refines with at least FIRST_PASS_ERROR and at most
@@ -351,25 +353,33 @@ class ProgressiveSession:
                 self.on_pass(done)
 
     def _render_bands(self, renderer, view, settings, cancel) -> np.ndarray | None:
-        """The view's image, rendered as bands of whole tile rows (about
-        BAND_PIXELS each) so that a change or a stop waits for at most one
-        band's camera rays and one tile per thread; None when cancelled.
-        The tiles are those of one whole render (bands start at multiples
-        of the tile size), so the image equals it pixel for pixel."""
+        """The view's image, rendered as bands of whole tiles (runs of
+        about BAND_PIXELS pixels in the render's tile order) so that a change
+        or a stop waits for at most one band's camera rays and one ray batch
+        per thread; None when cancelled. The tiles are those of one whole
+        render, so the image equals it pixel for pixel."""
         w, h, ts = view.width, view.height, settings.tile_size
-        rows = max(ts, (BAND_PIXELS // max(w, 1)) // ts * ts)
+        tiles_x = -(-w // ts)
+        n_tiles = tiles_x * -(-h // ts)
+        per_band = max(1, BAND_PIXELS // (ts * ts))
         image = np.zeros((h, w, 4), np.float32)
         tracer = renderer.tracer
         renderer.tracer = _CancellableTracer(tracer, cancel)
         try:
-            for y0 in range(0, h, rows):
-                y1 = min(h, y0 + rows)
-                ys, xs = np.divmod(np.arange(y0 * w, y1 * w, dtype=np.int64), w)
+            for k0 in range(0, n_tiles, per_band):
+                # the pixels of tiles k0 .. k0 + per_band - 1 (row-major tiles)
+                tile = np.arange(k0, min(n_tiles, k0 + per_band))
+                ty, tx = np.divmod(tile, tiles_x)
+                dy, dx = np.divmod(np.arange(ts * ts), ts)
+                xs = (tx[:, None] * ts + dx[None]).reshape(-1)
+                ys = (ty[:, None] * ts + dy[None]).reshape(-1)
+                inside = (xs < w) & (ys < h)
+                xs, ys = xs[inside], ys[inside]
                 result = renderer.render(settings, cancel=cancel, pixels=np.stack([xs, ys], axis=1))
                 if result.cancelled or cancel():
                     return None
-                image[y0:y1, :, :3] = result.radiance[y0:y1]
-                image[y0:y1, :, 3] = result.alpha[y0:y1]
+                image[ys, xs, :3] = result.radiance[ys, xs]
+                image[ys, xs, 3] = result.alpha[ys, xs]
         except Cancelled:
             return None
         finally:
