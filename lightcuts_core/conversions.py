@@ -16,6 +16,7 @@ after mapping and equal weights per sample are unbiased.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -136,6 +137,23 @@ def area_of_shape(shape: str, size_u: float, size_v: float) -> float:
     raise ValueError(f"shape: expected one of {AREA_SHAPES}, got {shape!r}")
 
 
+@functools.lru_cache(maxsize=256)
+def _area_pattern(n: int, rows: int, square: bool, seed) -> tuple:
+    """(x (n,), y (n,)) float64 read-only: the jittered stratified samples
+    of an area light in its own frame (a square of side 1 centred at 0, or
+    a disk of diameter 1); the same for every light of that count, layout
+    and seed, so a moved light (the viewport) is only transformed again."""
+    u, v, _, _, _ = stratified_square(n, rows, np.random.default_rng(seed))
+    if square:
+        x, y = u - 0.5, v - 0.5                       # in [-1/2, 1/2)^2
+    else:
+        x, y = concentric_disk(u, v)                  # unit disk
+        x, y = 0.5 * x, 0.5 * y                       # disk of diameter 1
+    x.setflags(write=False)
+    y.setflags(write=False)
+    return x, y
+
+
 def area_light_to_oriented(center, normal, u_axis, size_u, size_v, shape, radiance_rgb,
                            n_samples, seed=0):
     """Stratified oriented (cosine) lights over a one-sided Lambertian emitter.
@@ -170,15 +188,7 @@ def area_light_to_oriented(center, normal, u_axis, size_u, size_v, shape, radian
     t, b = orthonormal_frame(nrm, u_axis)
     centre = np.asarray(center, np.float64).reshape(3)
     radiance = np.asarray(radiance_rgb, np.float64).reshape(3)
-    rng = np.random.default_rng(seed)
-
-    rows = _rows_for(n, size_u / size_v)
-    u, v, _, _, _ = stratified_square(n, rows, rng)
-    if shape in ("RECTANGLE", "SQUARE"):
-        x, y = u - 0.5, v - 0.5                       # in [-1/2, 1/2)^2
-    else:
-        x, y = concentric_disk(u, v)                  # unit disk
-        x, y = 0.5 * x, 0.5 * y                       # disk of diameter 1
+    x, y = _area_pattern(n, _rows_for(n, size_u / size_v), shape in ("RECTANGLE", "SQUARE"), seed)
     # p = c + x su t + y sv b
     position = centre + (x * size_u)[:, None] * t + (y * size_v)[:, None] * b
     area = area_of_shape(shape, size_u, size_v)
