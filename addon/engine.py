@@ -201,7 +201,9 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
         width, height = lc_scene.width, lc_scene.height
         self._border = _border_rect(scene, width, height)
         layer_name = depsgraph.view_layer.name
-        pass_names = ["Combined"] + [p.name for p in enabled_passes(depsgraph.view_layer)]
+        passes = enabled_passes(depsgraph.view_layer)
+        pass_names = ["Combined"] + [p.name for p in passes]
+        self._passes = passes
         # EXR header fields written with the final image (Cryptomatte manifests)
         self._stamp = cryptomatte_metadata(lc_scene, layer_name, enabled_passes(depsgraph.view_layer))
         n_lights = lc_scene.n_lights
@@ -289,7 +291,7 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
                     bpass = next((p for p in layer.passes if p.name == name), None)
                 if bpass is None:
                     continue
-                pixels = pass_pixels(result, name, y0, y1, x0, x1)
+                pixels = pass_pixels(result, name, y0, y1, x0, x1, getattr(self, "_passes", ()))
                 if pixels is None:
                     continue
                 bpass.rect.foreach_set(pixels)

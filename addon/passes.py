@@ -120,18 +120,32 @@ def mist_settings(world):
     return MistSettings(float(mist.start), float(mist.depth), MIST_FALLOFF.get(mist.falloff, 2.0))
 
 
+# Light groups (View Layer > Light Groups): one Combined_<group> pass each,
+# as Cycles names them (RenderResult.light_groups[..., index, :]).
+LIGHT_GROUP_PREFIX = "Combined_"
+
+
+def light_group_passes(view_layer) -> list[PassDef]:
+    """A PassDef per light group of the view layer, in its order (the
+    exported Scene's light_group_names)."""
+    return [PassDef(LIGHT_GROUP_PREFIX + g.name, "", 3, "RGB", 'COLOR', "light_groups",
+                    f"The light of light group '{g.name}'", first_channel=i)
+            for i, g in enumerate(getattr(view_layer, "lightgroups", ()))]
+
+
 def enabled_passes(view_layer) -> list[PassDef]:
-    """The extra passes switched on in this view layer's Lightcuts settings."""
+    """The extra passes switched on in this view layer's Lightcuts settings,
+    and its light groups' passes."""
     out = []
     for p in EXTRA_PASSES:
         owner, attr = toggle_owner(view_layer, p)
         if owner is not None and getattr(owner, attr, False):
             out.append(p)
-    return out
+    return out + light_group_passes(view_layer)
 
 
 def pass_pixels(result, name: str, y0: int = 0, y1: int | None = None,
-                x0: int = 0, x1: int | None = None) -> np.ndarray | None:
+                x0: int = 0, x1: int | None = None, passes=()) -> np.ndarray | None:
     """Pixels of one pass for a region of a core RenderResult, flipped to
     Blender's bottom-up rows and flattened (float32, C order). Region bounds
     are in the core's top-down pixel coordinates. None for an unknown pass."""
@@ -146,9 +160,15 @@ def pass_pixels(result, name: str, y0: int = 0, y1: int | None = None,
         out[..., :3] = rgb
         out[..., 3] = alpha
     else:
-        pdef = next((p for p in EXTRA_PASSES if p.name == name), None)
+        pdef = next((p for p in tuple(passes) + EXTRA_PASSES if p.name == name), None)
         if pdef is None:
             return None
+        if pdef.field == "light_groups":   # (H,W,G,3): group first_channel
+            groups = getattr(result, "light_groups", None)
+            if groups is None or pdef.first_channel >= groups.shape[2]:
+                return None
+            out = np.asarray(groups[y0:y1, x0:x1, pdef.first_channel], np.float32)
+            return np.ascontiguousarray(out[::-1]).ravel()
         data = result
         for part in pdef.field.split("."):
             data = getattr(data, part, None)

@@ -441,7 +441,7 @@ class _Pool:
         return np.take(self.data, slots, axis=1)
 
 
-def _add_cut_change(radiance, indirect, forest, pt, node, mgv_new, mgv_old=None, counts=None):
+def _add_cut_change(radiance, indirect, forest, pt, node, mgv_new, mgv_old=None, counts=None, groups=None):
     """The running sum of every point's cut, sum over the cut of
     M*G*V * I_node (Walter 2005, eq. 2), kept up to date at every
     refinement instead of summed over the final cut: node n replaced by its
@@ -456,7 +456,8 @@ def _add_cut_change(radiance, indirect, forest, pt, node, mgv_new, mgv_old=None,
     the 3 channels in one pass each on (3,E) rows. node (E,) per pair, or
     with counts (R,) per entry: entry r's node for its counts[r] consecutive
     pairs (its intensities repeated, not gathered per pair). indirect (P,3)
-    or None: += the part whose node is in the indirect (VPL) tree."""
+    or None: += the part whose node is in the indirect (VPL) tree. groups
+    (P,G,3) or None: += each light group's part (cuts.group_sums)."""
     intensity64 = forest.intensity64
     n = radiance.shape[0]
 
@@ -478,6 +479,8 @@ def _add_cut_change(radiance, indirect, forest, pt, node, mgv_new, mgv_old=None,
             pt_sel = np.take(pt, sel)
             for c in range(3):
                 indirect[:, c] += np.bincount(pt_sel, weights=np.take(w[c], sel), minlength=n)
+    if groups is not None:
+        groups += _cuts.group_sums(forest, n, pt, per_pair(node), w.T)
 
 
 def _expand(start, count):
@@ -559,7 +562,8 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
         # estimate that sets the thresholds. With VPLs, the indirect part too.
         radiance = np.zeros((n_points, 3))
         indirect = np.zeros((n_points, 3)) if forest.has_indirect else None
-        _add_cut_change(radiance, indirect, forest, pt, np.take(e_node, rep_), mgv)
+        light_groups = np.zeros((n_points, forest.n_light_groups, 3)) if forest.n_light_groups else None
+        _add_cut_change(radiance, indirect, forest, pt, np.take(e_node, rep_), mgv, groups=light_groups)
     e_err = _group_errors(forest, groups, e_g, e_node, timer, visibility)
     # Lazy bounds (cuts.LAZY_FACTOR): e_lz (E,) int8 levels since the
     # entry's block bound was last its own (0: it is). Not below oriented
@@ -709,7 +713,7 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
             o_off = base + first
         with timer("shading"):
             # n -> s, o: the cut sum changes by (M*G*V_o - M*G*V_n) * I_o
-            _add_cut_change(radiance, indirect, forest, pt, other, o_mgv, parent_mgv, counts)
+            _add_cut_change(radiance, indirect, forest, pt, other, o_mgv, parent_mgv, counts, light_groups)
         with timer("cut_selection"):
             e_g = np.repeat(r_g, 2)
             e_node = np.stack([shared, other], axis=1).reshape(-1).astype(np.int32)
@@ -757,4 +761,5 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
         inverse = np.empty_like(order)
         inverse[order] = np.arange(n_points)
     return CutResult(radiance[inverse], cut_size[inverse], stats_rays[inverse], err_sum[inverse],
-                     CutStats(timer.times), None if indirect is None else indirect[inverse], block[inverse])
+                     CutStats(timer.times), None if indirect is None else indirect[inverse], block[inverse],
+                     light_groups=None if light_groups is None else light_groups[inverse])

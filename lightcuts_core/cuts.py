@@ -43,7 +43,9 @@ class CutResult:
     tree (GROUPS "indirect"), None when the lights hold no VPLs;
     block_size (P,) float: the side in pixels of the block whose cut each
     point used (block cuts), None when every point had its own cut (1);
-    stats: the batch's CutStats."""
+    stats: the batch's CutStats; light_groups (P,G,3) float64: the part of
+    radiance from each light group's trees (LightForest.node_group;
+    lightsets.py), None without light groups."""
 
     radiance: np.ndarray
     cut_size: np.ndarray
@@ -52,6 +54,21 @@ class CutResult:
     stats: CutStats = dataclasses.field(default_factory=CutStats)
     indirect: np.ndarray | None = None
     block_size: np.ndarray | None = None
+    light_groups: np.ndarray | None = None
+
+
+def group_sums(forest, n_points, pt, node, contrib) -> np.ndarray:
+    """(P,G,3) float64: the contributions contrib (E,3) of the pairs (pt,
+    node) (E,) summed per point and light group of the node (nodes of no
+    group add nothing)."""
+    n_groups = forest.n_light_groups
+    group = np.take(forest.node_group, node)
+    sel = np.flatnonzero(group >= 0)
+    slot = np.take(pt, sel).astype(np.int64) * n_groups + np.take(group, sel)
+    out = np.zeros((n_points * n_groups, 3))
+    for c in range(3):
+        out[:, c] = np.bincount(slot, weights=np.take(contrib[:, c], sel), minlength=n_points * n_groups)
+    return out.reshape(n_points, n_groups, 3)
 
 
 # Lazy bounds: a child whose inherited bound (its parent's bound times the

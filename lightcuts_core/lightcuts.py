@@ -91,6 +91,14 @@ class _ParkedCuts:
         self.live[run_pt] += run_len.astype(np.int32)
         self.max_err[run_pt] = np.maximum(self.max_err[run_pt], np.maximum.reduceat(err, run_start))
 
+    def group_totals(self, forest) -> np.ndarray:
+        """(P,G,3) float64: the radiance of each point's parked entries per
+        light group of their nodes (cuts.group_sums; pulled entries add 0)."""
+        out = np.zeros((self.n_points, forest.n_light_groups, 3))
+        for pt, node, mgv, _ in self._chunks:
+            out += _cuts.group_sums(forest, self.n_points, pt, node, mgv * np.take(forest.intensity, node, axis=0))
+        return out
+
     def totals(self, intensity, group=None):
         """Sums over each point's parked entries: radiance (P,3) float64 =
         sum of M*G*V * I_node, error bound (P,) float64 and, with group (K,)
@@ -352,4 +360,6 @@ def refine_cuts(points, forest: LightForest, scene, tracer, error: float = 0.02,
         # Final radiance from the final cut: sum of M*G*V * I over its nodes.
         radiance, err_sum, indirect = parked.totals(forest.intensity,
                                                     forest.group if forest.has_indirect else None)
-    return CutResult(radiance, parked.live.copy(), stats_rays, err_sum, CutStats(timer.times), indirect)
+        light_groups = parked.group_totals(forest) if forest.n_light_groups else None
+    return CutResult(radiance, parked.live.copy(), stats_rays, err_sum, CutStats(timer.times), indirect,
+                     light_groups=light_groups)

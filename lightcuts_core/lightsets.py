@@ -40,9 +40,16 @@ reference (reference.py) and both cut refinements follow them alike and
   pass through objects without ``OBJECT_CAMERA`` (specular.py); reflected
   and refracted rays still see them, and they still cast shadows.
 - **Light groups**: a point's radiance is split by the group of each cut
-  node (``LightForest.node_group``): the passes add up to the radiance
-  exactly. The error criterion stays Walter's on the point's total
-  estimate (one cut serves every group).
+  node (``LightForest.node_group``; ``CutResult.light_groups``,
+  ``RenderResult.light_groups`` (H,W,G,3)): the passes add up to the
+  radiance to float precision, as the same cut serves every group. The
+  error criterion is the shared one, Walter's on the point's total
+  estimate: it bounds the error the viewer sees in the image (Weber's law
+  on the pixel), and one cut for all groups costs no more than the image
+  without groups. A group's pass then has an error of at most ``error``
+  times the *total*, so a group much dimmer than the rest at a pixel is
+  relatively less exact there (a criterion per group would refine every
+  dim group to its own 2%, at the cost of more nodes and shadow rays).
 
 The visibility grid (its sampled shadow rays see every surface) is off in
 scenes with shadow rules other than the plain one (``grid_limit``).

@@ -28,7 +28,11 @@ def _group(scene, kind):
 def reference_shade(points, scene, tracer, offset_scale: float | None = None) -> CutResult:
     """Exact light at P shading points: every light, VPLs included (their
     clamped G, shading.eval_mg). cut_size is the number of lights,
-    error_bound 0; indirect (P,3) the VPLs' part when the scene has any."""
+    error_bound 0; indirect (P,3) the VPLs' part when the scene has any;
+    light_groups (P,G,3) each light group's part (lightsets.py)."""
+    from .lightsets import LightSets
+    rules = LightSets.of(scene)
+    n_groups = rules.n_groups if rules is not None else 0
     timer = PhaseTimer()
     if offset_scale is None:
         offset_scale = shadow_offset(scene)
@@ -36,6 +40,7 @@ def reference_shade(points, scene, tracer, offset_scale: float | None = None) ->
     radiance = np.zeros((n_points, 3), np.float64)
     rays = np.zeros(n_points, np.int64)
     indirect = np.zeros((n_points, 3), np.float64) if scene.n_vpl else None
+    light_groups = np.zeros((n_points * n_groups, 3)) if n_groups else None
     for kind in LIGHT_KINDS:
         intensity = _group(scene, kind)
         n_lights = intensity.shape[0]
@@ -59,6 +64,14 @@ def reference_shade(points, scene, tracer, offset_scale: float | None = None) ->
                         v = np.flatnonzero(light >= scene.vpl_start)
                         for c in range(3):
                             indirect[:, c] += np.bincount(pt[v], weights=contrib[v, c], minlength=n_points)
+                    if light_groups is not None:
+                        group = rules.group[np.take(rules.set_of[kind], light)]
+                        g = np.flatnonzero(group >= 0)
+                        slot = pt[g].astype(np.int64) * n_groups + group[g]
+                        for c in range(3):
+                            light_groups[:, c] += np.bincount(slot, weights=contrib[g, c],
+                                                              minlength=n_points * n_groups)
                     rays += np.bincount(traced, minlength=n_points)
     return CutResult(radiance, np.full(n_points, scene.n_lights, np.int32), rays.astype(np.int32),
-                     np.zeros(n_points), CutStats(timer.times), indirect)
+                     np.zeros(n_points), CutStats(timer.times), indirect,
+                     light_groups=None if light_groups is None else light_groups.reshape(n_points, n_groups, 3))

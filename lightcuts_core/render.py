@@ -68,6 +68,9 @@ class RenderResult:
     warnings: list = dataclasses.field(default_factory=list)
     # aovs.AOVImages of settings.aovs (None when none asked)
     aovs: object = None
+    # (H,W,G,3) each light group's part of radiance (Scene.light_group_names,
+    # lightsets.py), None without light groups
+    light_groups: np.ndarray | None = None
 
     @property
     def direct(self) -> np.ndarray:
@@ -484,6 +487,8 @@ class Renderer:
         s_errsum = np.zeros(n_samples)
         s_err = np.zeros(n_samples)
         s_indirect = np.zeros((n_samples, 3)) if scene.n_vpl else None
+        n_groups = forest.n_light_groups
+        s_groups = np.zeros((n_samples, n_groups, 3)) if n_groups else None
 
         radiance = np.zeros((h, w, 3), np.float32)
         alpha = np.zeros((h, w), np.float32)
@@ -496,7 +501,8 @@ class Renderer:
         indirect = np.zeros((h, w, 3), np.float32) if scene.n_vpl else None
         result = RenderResult(radiance, alpha, cut_size, shadow_rays, error_bound, RenderStats(),
                               block_size=block_size,
-                              indirect=indirect, emission=emission, warnings=list(notes))
+                              indirect=indirect, emission=emission, warnings=list(notes),
+                              light_groups=np.zeros((h, w, n_groups, 3), np.float32) if n_groups else None)
         if grid_warning:
             result.warnings.append(grid_warning)
         if settings.aovs:  # data passes of the camera rays' first hits (aovs.py)
@@ -562,6 +568,8 @@ class Renderer:
             s_rays[s0:s1] = per_sample(res.shadow_rays)
             if s_indirect is not None and res.indirect is not None:
                 s_indirect[s0:s1] = per_sample(res.indirect)
+            if s_groups is not None and res.light_groups is not None:
+                s_groups[s0:s1] = per_sample(res.light_groups.reshape(len(local), -1)).reshape(m, n_groups, 3)
             s_errsum[s0:s1] = per_sample(res.error_bound)
             lum = luminance(light)
             with np.errstate(divide="ignore", invalid="ignore"):
@@ -587,6 +595,8 @@ class Renderer:
             emission[yy, xx] = resolve(s_emission)
             if indirect is not None:
                 indirect[yy, xx] = resolve(s_indirect)
+            if s_groups is not None:
+                result.light_groups[yy, xx] = resolve(s_groups)
             alpha[yy, xx] = resolve(s_alpha)
             cut_size[yy, xx] = s_cut[s0:s1].reshape(-1, spp).mean(1)
             shadow_rays[yy, xx] = s_rays[s0:s1].reshape(-1, spp).mean(1)

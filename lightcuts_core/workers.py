@@ -170,6 +170,7 @@ def _merge(n, *parts):
     rays = np.zeros(n, np.int32)
     err = np.zeros(n)
     indirect = None
+    light_groups = None
     blocks = np.ones(n)
     stats = CutStats()
     for rows, res in parts:
@@ -181,10 +182,14 @@ def _merge(n, *parts):
             if indirect is None:
                 indirect = np.zeros((n, 3))
             indirect[rows] = res.indirect
+        if res.light_groups is not None:
+            if light_groups is None:
+                light_groups = np.zeros((n,) + res.light_groups.shape[1:])
+            light_groups[rows] = res.light_groups
         if res.block_size is not None:
             blocks[rows] = res.block_size
         stats = stats + res.stats
-    return CutResult(radiance, cut, rays, err, stats, indirect, blocks)
+    return CutResult(radiance, cut, rays, err, stats, indirect, blocks, light_groups=light_groups)
 
 
 def worker_command() -> list:

@@ -10,7 +10,8 @@ change a Cycles render are named:
 
 - render: motion blur; depth of field of a panoramic camera (camera.py
   exports it for perspective and orthographic cameras).
-- view layer: light groups, and Blender passes switched on that the engine
+- view layer: light groups with indirect light on (their passes hold direct
+  light only), and Blender passes switched on that the engine
   does not produce (the passes it writes are listed in ``passes.py``);
   collections set to Holdout or Indirect Only.
 - objects: Holdout, Shadow Catcher, light linking and shadow linking of
@@ -24,7 +25,8 @@ change a Cycles render are named:
   those surfaces; Cast Shadow is honoured, and Ray Visibility > Shadow of a
   light changes nothing in Cycles either).
 - materials: a Volume or Displacement input connected on the Material
-  Output; the world: a Volume input connected, a light group.
+  Output; the world: a Volume input connected, a light group (its light is
+  in the group's pass, the background seen is not).
 
 Object types that are not exported at all (volumes, point clouds, the new
 hair curves) are named by the mesh export; panoramic cameras by the camera
@@ -115,13 +117,13 @@ def _camera_settings(scene, warnings):
                         "everything is rendered in focus")
 
 
-def _view_layer_settings(view_layer, produced: set, warnings):
+def _view_layer_settings(view_layer, produced: set, warnings, indirect=False):
     name = view_layer.name
     groups = getattr(view_layer, "lightgroups", ())
-    if len(groups):
+    if len(groups) and indirect:
         names = ", ".join(f"'{g.name}'" for g in groups)
-        warnings.append(f"View layer '{name}': light groups ({names}) are not supported: no light group "
-                        "passes are written")
+        warnings.append(f"View layer '{name}': the light group passes ({names}) hold direct light only; "
+                        "the indirect light (virtual point lights) is in none of them")
     for prop, label in UNSUPPORTED_PASSES:
         if getattr(view_layer, prop, False) and label not in produced:
             warnings.append(f"View layer '{name}': the {label} pass is not produced by Lightcuts")
@@ -174,8 +176,9 @@ def _object_settings(ob, indirect: bool, warnings):
                             f"'{linking.blocker_collection.name}') is not supported; every object blocks "
                             "its light")
     group = getattr(ob, "lightgroup", "")
-    if group:
-        warnings.append(f"{what} '{name}': light group '{group}' is not supported (no light group pass)")
+    if group and not is_light:   # (lights' groups are honoured: linking.py)
+        warnings.append(f"{what} '{name}': light group '{group}' of an object is not supported (its "
+                        "emission is in no light group pass)")
     if is_light:
         light = ob.data
         # (area lights' shapes are drawn for the rays their Ray Visibility
@@ -213,8 +216,8 @@ def _world_settings(world, warnings):
     if _linked(getattr(world, "node_tree", None), "Volume"):
         warnings.append(f"World '{world.name}': the Volume shader is not supported (ignored)")
     if getattr(world, "lightgroup", ""):
-        warnings.append(f"World '{world.name}': light group '{world.lightgroup}' is not supported "
-                        "(no light group pass)")
+        warnings.append(f"World '{world.name}': light group '{world.lightgroup}': its light is in the "
+                        "group's pass, but the background the camera sees is not")
 
 
 def unsupported_settings(depsgraph, settings=None, produced_passes=()) -> list[str]:
@@ -229,7 +232,7 @@ def unsupported_settings(depsgraph, settings=None, produced_passes=()) -> list[s
     indirect = bool(getattr(settings, "use_indirect", False))
     _render_settings(scene, warnings)
     _camera_settings(scene, warnings)
-    _view_layer_settings(depsgraph.view_layer, set(produced_passes), warnings)
+    _view_layer_settings(depsgraph.view_layer, set(produced_passes), warnings, indirect)
     materials = {}
     for ob in depsgraph.objects:
         _object_settings(ob, indirect, warnings)

@@ -60,3 +60,53 @@ def test_light_rules_match_cycles(addon, name):
     assert stats["mean_rel_err"] <= MEAN_REL_ERR, stats
     assert abs(stats["bias"]) <= BIAS, stats
     assert plain["mean_rel_err"] > 2 * MEAN_REL_ERR or plain["p95_rel_err"] > 10 * stats["p95_rel_err"]
+
+
+def test_light_group_passes_sum_to_combined_and_match_cycles(addon, tmp_path):
+    """View-layer light groups 'warm' (PointWarm) and 'cool' (the other two
+    lights): the multilayer EXR holds Combined_warm and Combined_cool; they
+    add up to Combined (float precision: every light is in a group, the
+    world is black) and each matches Cycles' pass (tests/data/
+    cycles_rules_groups_<group>.exr) within 2% mean relative error."""
+    from test_passes import read_multilayer_exr
+    scene = light_rule_scenes.build("groups")
+    settings = scene.render.image_settings
+    settings.media_type = "MULTI_LAYER_IMAGE"
+    settings.file_format = "OPEN_EXR_MULTILAYER"
+    settings.color_depth = "32"
+    path = tmp_path / "groups.exr"
+    scene.render.filepath = str(path)
+    scene.render.engine = "LIGHTCUTS"
+    scene.lightcuts.spp = 1
+    bpy.ops.render.render(write_still=True)
+    from lightcuts_addon import engine
+    record = engine.LAST_RENDER
+    assert record["error"] is None, record["reports"]
+    assert not [m for level, m in record["reports"] if "group" in m], record["reports"]
+    channels = read_multilayer_exr(path)
+
+    def layer(name):
+        return np.stack([channels[f"ViewLayer.{name}.{c}"] for c in "RGB"], -1).astype(np.float64)
+
+    combined = layer("Combined")
+    groups = {g: layer(f"Combined_{g}") for g in light_rule_scenes.GROUPS}
+    total = sum(groups.values())
+    np.testing.assert_allclose(total, combined, rtol=1e-5, atol=1e-6 * combined.max())
+    for g, image in groups.items():
+        ref = np.asarray(oiio.ImageBuf(os.path.join(DATA, f"cycles_rules_groups_{g}.exr")).get_pixels(oiio.FLOAT),
+                         np.float64)[..., :3]
+        stats = check_units.compare(image, ref)
+        other = check_units.compare(combined, ref)
+        print(f"Combined_{g}: mean |rel err| {100 * stats['mean_rel_err']:.2f}%, bias {100 * stats['bias']:+.2f}%, "
+              f"95th percentile {100 * stats['p95_rel_err']:.2f}% over {stats['pixels']} px "
+              f"(Combined against it: mean {100 * other['mean_rel_err']:.1f}%)")
+        assert stats["mean_rel_err"] <= MEAN_REL_ERR, (g, stats)
+        assert abs(stats["bias"]) <= BIAS, (g, stats)
+        assert other["mean_rel_err"] > 5 * MEAN_REL_ERR
+    # the Render Layers node offers the group passes
+    tree = bpy.data.node_groups.new("Compositing", "CompositorNodeTree")
+    scene.compositing_node_group = tree
+    node = tree.nodes.new("CompositorNodeRLayers")
+    node.scene = scene
+    outputs = {s.name for s in node.outputs if s.enabled}
+    assert {"Combined_warm", "Combined_cool"} <= outputs, sorted(outputs)

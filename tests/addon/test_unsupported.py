@@ -81,13 +81,16 @@ def _set_diffuse_visibility_indirect(scene):
 
 
 def _set_light_group(scene):
-    bpy.data.objects["Light"].lightgroup = "Key"
-    return ("Light", "light group", "Key")
+    # (a light's group is honoured; an emissive object's is not)
+    bpy.data.objects["Box"].lightgroup = "Key"
+    return ("Box", "light group", "Key")
 
 
 def _set_view_layer_light_groups(scene):
+    # (the passes are written; with indirect light they hold direct light only)
     bpy.ops.scene.view_layer_add_lightgroup(name="Fill")
-    return ("light groups", "Fill")
+    scene.lightcuts.use_indirect = True
+    return ("light group passes", "Fill", "direct light only")
 
 
 def _set_motion_blur(scene):
@@ -193,6 +196,8 @@ def test_honoured_settings_give_no_warning(empty_scene):
     light.visible_shadow = False
     light.light_linking.receiver_collection = _collection(empty_scene, "Receivers", box)
     light.light_linking.blocker_collection = _collection(empty_scene, "Blockers")
+    bpy.ops.scene.view_layer_add_lightgroup(name="Key")
+    light.lightgroup = "Key"
     assert _warnings(empty_scene) == []
 
 

@@ -210,3 +210,34 @@ def test_light_set_fields_validate_and_round_trip(tmp_path):
     scene.light_set_receivers = np.ones((3, 2), bool)
     with pytest.raises(SceneError, match="light_set_receivers"):
         scene.validate()
+
+
+@pytest.mark.parametrize("mode", sorted(MODES) + ["reference"])
+def test_light_groups_sum_to_the_radiance(mode):
+    """Sets 0 and 1 in groups 'g0' and 'g1', set 2 in 'g0' too: the groups'
+    passes add up to the radiance (float precision; the world background
+    seen through the window in no group: only hit pixels are compared), and
+    at error 0 each group equals the reference's."""
+    scene = _room()
+    scene.light_group_names = ("g0", "g1")
+    scene.light_set_group = np.array([0, 1, 0], np.int32)
+    scene.light_set_receivers = np.array([[1, 1, 1], [1, 0, 1], [0, 1, 1]], bool)
+    scene.validate()
+    kw = dict(reference=True) if mode == "reference" else MODES[mode]
+    res = _render(scene, **kw)
+    assert res.light_groups.shape == res.radiance.shape[:2] + (2, 3)
+    hit = res.aovs.object_index[..., 0] > 0
+    np.testing.assert_allclose(res.light_groups.sum(2)[hit], res.radiance[hit], rtol=1e-5,
+                               atol=1e-6 * res.radiance.max())
+    assert (res.light_groups[..., 1, :].max() > 0.1 * res.light_groups[..., 0, :].max() > 0)
+    if mode != "reference":
+        exact = _render(scene, error=0.0, max_cut=10 ** 7, **MODES[mode])
+        ref = _reference(scene)
+        np.testing.assert_allclose(exact.light_groups, ref.light_groups, rtol=1e-5,
+                                   atol=1e-6 * ref.radiance.max())
+        # each group against the reference of its lights alone (set 2 lit as in the scene)
+        lum = np.array([0.2126, 0.7152, 0.0722])
+        for g in range(2):
+            a, r = res.light_groups[..., g, :] @ lum, ref.light_groups[..., g, :] @ lum
+            lit = r > 0.01 * r.max()
+            print(f"{mode} group {g}: mean relative error {np.mean(np.abs(a[lit] - r[lit]) / r[lit]):.4f}")
