@@ -92,6 +92,8 @@ class FullVisibility:
                                 np.take(forest.bbox_max, nd, axis=0), np.take(forest.cone_axis, nd, axis=0),
                                 np.take(forest.cone_cos, nd), spot_free=np.take(self.spot_free, nd))
             out[sel] = luminance(lb * np.take(forest.intensity, nd, axis=0))
+        if forest.node_partial is not None:   # (lights of some lobes only: no lower bound)
+            out[np.take(forest.node_partial, nodes)] = 0
         return out
 
     def shaft_groups(self, points) -> "ShaftGroups":

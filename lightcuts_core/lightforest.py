@@ -75,6 +75,9 @@ class LightForest:
     n_light_groups: int = 0
     # (S+1, O) bool lightsets.LightSets.receives (None: every point receives every set)
     receives: np.ndarray | None = None
+    # (K,) bool nodes of sets that light only some lobes (no lower bound;
+    # lightsets.SET_NO_DIFFUSE / SET_NO_GLOSSY), None: none
+    node_partial: np.ndarray | None = None
     # Tables derived from the node arrays, each built on first use (the
     # arrays are never changed after build): see refine_tables,
     # bound_tables, intensity64.
@@ -144,6 +147,8 @@ class LightForest:
             if rules.n_groups:
                 cat["node_group"] = rules.group[cat["node_set"]]
             cat["receives"] = rules.receives
+            if rules.lobes is not None:
+                cat["node_partial"] = rules.lobes[cat["node_set"]] != 0
         return cls(roots=np.asarray(roots, np.int32), n_lights=scene.n_lights,
                    build_seconds=time.perf_counter() - t0, omni_tree=omni_tree,
                    vpl_min_d2=vpl_min_d2, directional_widen=widen,

@@ -11,7 +11,7 @@ object and adds to no light group):
 |---|---|---|
 | ``light_set_omni``, ``light_set_directional`` | (No,), (Nd,) int32 | the set of each light |
 | ``light_set_oriented`` | (Nr - n_vpl,) int32 | the set of each oriented light before the VPLs (VPLs: the plain set) |
-| ``light_set_flags`` | (S,) int32 | ``SET_SHADOW``: its lights cast shadows (a light's Ray Visibility > Shadow) |
+| ``light_set_flags`` | (S,) int32 | ``SET_SHADOW``: its lights cast shadows (a light's Cast Shadow); ``SET_NO_DIFFUSE`` / ``SET_NO_GLOSSY``: they light no diffuse lobe / no glossy (Phong) lobe (a light's Ray Visibility > Diffuse / Glossy off) |
 | ``light_set_group`` | (S,) int32 | its light group, an index into ``light_group_names``; -1: none |
 | ``light_set_receivers`` | (S,O) bool | the objects its lights light (light linking) |
 | ``light_set_blockers`` | (S,O) bool | the objects that block its shadow rays (shadow linking) |
@@ -36,6 +36,10 @@ reference (reference.py) and both cut refinements follow them alike and
   objects that block its set (``blockers[s] & OBJECT_SHADOW``), each distinct
   blocker set its own Embree scene built on first use (``tracer_for``); a
   set whose lights cast no shadows traces none (V = 1).
+- **Lobes**: a set with ``SET_NO_DIFFUSE`` (``SET_NO_GLOSSY``) is shaded
+  with the points' rho_d (rho_s) at 0 (shadow.shadowed_mg, on a copy of the
+  points: ``lobe_points``); the upper bounds keep both lobes (still upper
+  bounds) and the lower bounds of its nodes are 0 (fullvisibility.py).
 - **Camera**: camera rays, and their straight continuations through alpha,
   pass through objects without ``OBJECT_CAMERA`` (specular.py); reflected
   and refracted rays still see them, and they still cast shadows.
@@ -63,6 +67,8 @@ import threading
 import numpy as np
 
 SET_SHADOW = 1
+SET_NO_DIFFUSE, SET_NO_GLOSSY = 2, 4
+SET_LOBES = SET_NO_DIFFUSE | SET_NO_GLOSSY
 OBJECT_CAMERA, OBJECT_SHADOW = 1, 2
 
 # Scene fields (name -> dtype) of the light sets, None when absent
@@ -125,6 +131,8 @@ class LightSets:
                  tracer (every triangle blocks), c >= 1 the triangles
                  ``blocker_masks[c - 1]`` (T,) bool.
     group        (S+1,) int32 light group of each set, -1 none.
+    lobes        (S+1,) int32 SET_NO_DIFFUSE | SET_NO_GLOSSY bits of each set,
+                 or None when every set lights both lobes.
     camera_mask  (T,) bool triangles camera rays see, or None (all).
     """
 
@@ -135,6 +143,7 @@ class LightSets:
     group: np.ndarray
     camera_mask: np.ndarray | None
     n_groups: int
+    lobes: np.ndarray | None = None
 
     @property
     def n_sets(self) -> int:
@@ -216,7 +225,10 @@ class LightSets:
             group[:n_sets] = scene.light_set_group
         camera = (vis & OBJECT_CAMERA) != 0
         camera_mask = None if camera.all() else camera[tri_object]
-        return cls(set_of, receives, shadow_class, masks, group, camera_mask, len(scene.light_group_names))
+        lobes = np.zeros(n_sets + 1, np.int32)
+        lobes[:n_sets] = flags & SET_LOBES
+        return cls(set_of, receives, shadow_class, masks, group, camera_mask, len(scene.light_group_names),
+                   lobes if lobes.any() else None)
 
     # -- the per-point mask ------------------------------------------------
     def receiving(self, points, pt, sets) -> np.ndarray | None:
@@ -226,6 +238,26 @@ class LightSets:
         if self.receives is None or obj is None:
             return None
         return self.receives[sets, np.take(obj, pt)]
+
+    # -- lobes ---------------------------------------------------------------
+    @staticmethod
+    def lobe_points(points, lobes: int):
+        """``points`` with rho_d (SET_NO_DIFFUSE) and / or rho_s
+        (SET_NO_GLOSSY) at 0, the same positions and normals (cached on
+        ``points``, one copy per lobe combination)."""
+        if not lobes:
+            return points
+        cache = getattr(points, "_lobe_points", None)
+        if cache is None:
+            cache = points._lobe_points = {}
+        if lobes not in cache:
+            out = points.take(np.arange(len(points)))
+            if lobes & SET_NO_DIFFUSE:
+                out.diffuse = np.zeros_like(out.diffuse)
+            if lobes & SET_NO_GLOSSY:
+                out.specular = np.zeros_like(out.specular)
+            cache[lobes] = out
+        return cache[lobes]
 
     # -- shadow rays -------------------------------------------------------
     def tracer_for(self, tracer, shadow_class: int):

@@ -120,8 +120,11 @@ def shadowed_mg(kind, points, pt, light, scene, tracer, offset_scale, timer, kno
     ray_class = None
     with timer("shading"):
         # Rays stop 2 offsets short of the light: tfar = d - 2 offset.
-        mg, wi, tfar, lit = shading.eval_mg_rays(kind, points, pt, scene, light,
-                                                 np.float32(2 * offset_scale))
+        if rules is not None and rules.lobes is not None:
+            mg, wi, tfar, lit = _eval_lobes(kind, points, pt, light, scene, rules, np.float32(2 * offset_scale))
+        else:
+            mg, wi, tfar, lit = shading.eval_mg_rays(kind, points, pt, scene, light,
+                                                     np.float32(2 * offset_scale))
         if known_visible is not None:
             lit &= ~known_visible
         if rules is not None:
@@ -162,6 +165,27 @@ def shadowed_mg(kind, points, pt, light, scene, tracer, offset_scale, timer, kno
             _shadow_rays(mg, rows, np.take(origin, sel, axis=0), np.take(direction, sel, axis=0),
                          np.take(tfar, sel), scene, rules.tracer_for(tracer, int(c)), offset_scale, timer)
     return mg, pl
+
+
+def _eval_lobes(kind, points, pt, light, scene, rules, ray_offset):
+    """shading.eval_mg_rays of pairs whose sets light only some lobes
+    (lightsets.SET_NO_DIFFUSE / SET_NO_GLOSSY): each lobe combination on
+    its copy of the points (LightSets.lobe_points)."""
+    lobes = np.take(rules.lobes, np.take(rules.set_of[kind], light))
+    present = np.unique(lobes)
+    if present.size == 1:
+        return shading.eval_mg_rays(kind, rules.lobe_points(points, int(present[0])), pt, scene, light, ray_offset)
+    n = pt.shape[0]
+    mg = np.zeros((n, 3), np.float32)
+    wi = np.zeros((n, 3), np.float32)
+    tfar = np.zeros(n, np.float32)
+    lit = np.zeros(n, bool)
+    for lobe in present:   # (a loop over lobe combinations, at most 4)
+        sel = np.flatnonzero(lobes == lobe)
+        m, w, t, li = shading.eval_mg_rays(kind, rules.lobe_points(points, int(lobe)), np.take(pt, sel), scene,
+                                           np.take(light, sel), ray_offset)
+        mg[sel], wi[sel], tfar[sel], lit[sel] = m, w, t, li
+    return mg, wi, tfar, lit
 
 
 def _shadow_rays(mg, rows, origin, direction, tfar, scene, tracer, offset_scale, timer):

@@ -6,6 +6,8 @@
   are skipped. (Its object's Ray Visibility > Shadow, ``visible_shadow``,
   changes nothing in Cycles 5.0.1, measured on the matched scene: with it
   off the image equals the plain one to 0.02%; so here too.)
+- a light's **Ray Visibility > Diffuse** (**Glossy**) off: it lights no
+  diffuse (glossy) lobe;
 - an object's **Ray Visibility > Camera** off: camera rays (and their
   straight continuations through alpha) pass through it, it still casts
   shadows and is seen in mirrors; **Shadow** off: it blocks no shadow ray;
@@ -48,12 +50,15 @@ class Members:
 @dataclasses.dataclass(frozen=True)
 class LightKey:
     """The rules of one light: casts shadows, its light group ('' none),
-    its receivers and blockers (Members, None: every object)."""
+    its receivers and blockers (Members, None: every object), lights the
+    diffuse and the glossy lobes."""
 
     shadow: bool = True
     group: str = ""
     receivers: Members | None = None
     blockers: Members | None = None
+    diffuse: bool = True
+    glossy: bool = True
 
 
 PLAIN = LightKey()
@@ -91,7 +96,8 @@ def light_key(ob) -> LightKey:
             receivers = collection_members(linking.receiver_collection)
         if linking.blocker_collection is not None:
             blockers = collection_members(linking.blocker_collection)
-    return LightKey(shadow, str(getattr(ob, "lightgroup", "") or ""), receivers, blockers)
+    return LightKey(shadow, str(getattr(ob, "lightgroup", "") or ""), receivers, blockers,
+                    bool(getattr(ob, "visible_diffuse", True)), bool(getattr(ob, "visible_glossy", True)))
 
 
 def object_flags(ob) -> int:
@@ -108,7 +114,7 @@ def resolve(key_list, key_index: dict, object_names, object_flags_by_name: dict,
     key_list), object_names the exported objects (O), object_flags_by_name
     name -> OBJECT_* bits, group_names the view layer's light groups. {}
     when every rule is the plain one."""
-    from lightcuts_core.lightsets import OBJECT_CAMERA, OBJECT_SHADOW, SET_SHADOW
+    from lightcuts_core.lightsets import OBJECT_CAMERA, OBJECT_SHADOW, SET_NO_DIFFUSE, SET_NO_GLOSSY, SET_SHADOW
     names = tuple(object_names)
     groups = tuple(group_names)
     vis = np.array([object_flags_by_name.get(n, OBJECT_CAMERA | OBJECT_SHADOW) for n in names], np.int32)
@@ -121,7 +127,8 @@ def resolve(key_list, key_index: dict, object_names, object_flags_by_name: dict,
     n_obj = max(len(names), 1)
     out = {f"light_set_{kind}": to_set[np.asarray(idx, np.int64)].astype(np.int32) if len(idx)
            else np.zeros(0, np.int32) for kind, idx in key_index.items()}
-    out["light_set_flags"] = np.array([SET_SHADOW if k.shadow else 0 for k in distinct], np.int32)
+    out["light_set_flags"] = np.array([(SET_SHADOW if k.shadow else 0) | (0 if k.diffuse else SET_NO_DIFFUSE)
+                                       | (0 if k.glossy else SET_NO_GLOSSY) for k in distinct], np.int32)
     out["light_set_group"] = np.array([groups.index(k.group) if k.group else -1 for k in distinct], np.int32)
     if any(k.receivers is not None for k in distinct):
         out["light_set_receivers"] = np.stack([np.ones(n_obj, bool) if k.receivers is None

@@ -21,8 +21,8 @@ change a Cycles render are named:
   off; Diffuse off with indirect light on, as diffuse rays exist only then;
   Camera and Shadow are honoured), hair particle systems; lights: Ray
   Visibility Camera on (Lightcuts never draws a light seen by the camera),
-  Diffuse, Glossy, Transmission or Volume Scatter off (they still light
-  those surfaces; Cast Shadow is honoured, and Ray Visibility > Shadow of a
+  Transmission or Volume Scatter off (Diffuse and Glossy off are honoured,
+  for direct light; Cast Shadow is honoured, and Ray Visibility > Shadow of a
   light changes nothing in Cycles either).
 - materials: a Volume or Displacement input connected on the Material
   Output; the world: a Volume input connected, a light group (its light is
@@ -75,8 +75,6 @@ _GEOMETRY_VISIBILITY = (
     ("visible_volume_scatter", "Volume Scatter", "it is rendered as usual"),
 )
 _LIGHT_VISIBILITY = (
-    ("visible_diffuse", "Diffuse", "it still lights diffuse surfaces"),
-    ("visible_glossy", "Glossy", "it still makes glossy highlights"),
     ("visible_transmission", "Transmission", "it is rendered as usual"),
     ("visible_volume_scatter", "Volume Scatter", "it is rendered as usual"),
 )
@@ -167,6 +165,9 @@ def _object_settings(ob, indirect: bool, warnings):
             linking.receiver_collection is not None or linking.blocker_collection is not None):
         warnings.append(f"Light '{name}': its light and shadow linking apply to its direct light; the "
                         "indirect light (virtual point lights) reaches and is blocked by every object")
+    if is_light and indirect and not (getattr(ob, "visible_diffuse", True) and getattr(ob, "visible_glossy", True)):
+        warnings.append(f"Light '{name}': Ray Visibility > Diffuse / Glossy off applies to its direct light; "
+                        "its indirect light (virtual point lights) still reaches every surface")
     if linking is not None and not is_light:
         if linking.receiver_collection is not None:
             warnings.append(f"{what} '{name}': light linking (receiver collection "

@@ -63,6 +63,8 @@ def _set_glossy_visibility(scene):
 
 
 def _set_light_diffuse_visibility(scene):
+    # (honoured for direct light; with indirect light on, named)
+    scene.lightcuts.use_indirect = True
     bpy.data.objects["Light"].visible_diffuse = False
     return ("Light", "Diffuse")
 
@@ -194,6 +196,8 @@ def test_honoured_settings_give_no_warning(empty_scene):
     box.visible_camera = False
     box.visible_shadow = False
     light.visible_shadow = False
+    light.visible_diffuse = False
+    light.visible_glossy = False
     light.light_linking.receiver_collection = _collection(empty_scene, "Receivers", box)
     light.light_linking.blocker_collection = _collection(empty_scene, "Blockers")
     bpy.ops.scene.view_layer_add_lightgroup(name="Key")

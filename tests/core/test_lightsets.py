@@ -241,3 +241,34 @@ def test_light_groups_sum_to_the_radiance(mode):
             a, r = res.light_groups[..., g, :] @ lum, ref.light_groups[..., g, :] @ lum
             lit = r > 0.01 * r.max()
             print(f"{mode} group {g}: mean relative error {np.mean(np.abs(a[lit] - r[lit]) / r[lit]):.4f}")
+
+
+@pytest.mark.parametrize("lobe,field", [(lightsets.SET_NO_GLOSSY, "mat_specular"),
+                                        (lightsets.SET_NO_DIFFUSE, "mat_diffuse")])
+def test_a_set_without_a_lobe_is_the_scene_without_that_albedo(lobe, field):
+    """The mixed room lit by set 1 only: with its glossy (diffuse) lobe off,
+    the reference equals that of the scene whose materials have no glossy
+    (diffuse) albedo; and with every set on, Lightcuts at error 0 equals
+    the reference (per-pixel, block cuts, lower bounds)."""
+    import dataclasses
+    scene = _room()
+    lit_by_1 = _only_set(scene, 1)
+    flagged = dataclasses.replace(lit_by_1, light_set_flags=np.array([lightsets.SET_SHADOW | lobe], np.int32))
+    flagged.validate()
+    plain = dataclasses.replace(lit_by_1, **{field: np.zeros_like(getattr(lit_by_1, field))}).validate()
+    a, b = _reference(flagged), _reference(plain)
+    hit = a.aovs.object_index[..., 0] > 0
+    np.testing.assert_allclose(a.radiance[hit], b.radiance[hit], rtol=1e-5, atol=1e-6 * b.radiance.max())
+    assert not np.allclose(a.radiance, _reference(lit_by_1).radiance)
+    scene.light_set_flags = np.array([lightsets.SET_SHADOW, lightsets.SET_SHADOW | lobe, lightsets.SET_NO_GLOSSY],
+                                     np.int32)
+    scene.validate()
+    ref = _reference(scene)
+    for kw in (MODES["plain"], MODES["block"], dict(block_cuts=False, lower_bounds=True, visibility_grid=False)):
+        exact = _render(scene, error=0.0, max_cut=10 ** 7, **kw)
+        np.testing.assert_allclose(exact.radiance, ref.radiance, rtol=1e-5, atol=1e-6 * ref.radiance.max())
+    approx = _render(scene, block_cuts=False, lower_bounds=True, visibility_grid=False)
+    lum = np.array([0.2126, 0.7152, 0.0722])
+    x, r = approx.radiance @ lum, ref.radiance @ lum
+    lit = r > 1e-3 * r.max()
+    assert np.mean(np.abs(x[lit] - r[lit]) / r[lit]) < 0.02

@@ -11,6 +11,10 @@ BoxB; PointWarm, PointExposure, PointTemperature) with
   a receiver collection including them), PointExposure's shadows are
   blocked by BoxA only (shadow linking: a blocker collection including
   BoxA; BoxB casts none of its shadows);
+- ``lobes``: the Floor a Principled BSDF (base 0.8 grey, roughness 0.35),
+  every light's Ray Visibility > Glossy off (the floor shows no highlight)
+  and PointExposure's Diffuse off (it lights nothing: every surface is
+  diffuse but the floor's lobe it does not light);
 - ``groups``: the view layer's light groups "warm" (PointWarm) and "cool"
   (PointExposure, PointTemperature), their Combined_<group> passes on.
 
@@ -29,7 +33,7 @@ sys.path.insert(0, os.path.join(HERE, "..", "addon"))
 
 import matched_scenes  # noqa: E402
 
-NAMES = ("visibility", "linking", "groups")
+NAMES = ("visibility", "linking", "lobes", "groups")
 GROUPS = {"warm": ("PointWarm",), "cool": ("PointExposure", "PointTemperature")}
 
 
@@ -55,6 +59,16 @@ def build(name: str):
                                                                          [obs["Floor"], obs["BoxB"]])
         obs["PointExposure"].light_linking.blocker_collection = _collection(scene, "ExposureBlockers",
                                                                             [obs["BoxA"]])
+    elif name == "lobes":
+        nt = bpy.data.materials["Floor"].node_tree
+        out = next(n for n in nt.nodes if n.bl_idname == "ShaderNodeOutputMaterial")
+        bsdf = nt.nodes.new("ShaderNodeBsdfPrincipled")
+        bsdf.inputs["Base Color"].default_value = (0.8, 0.8, 0.8, 1.0)
+        bsdf.inputs["Roughness"].default_value = 0.35
+        nt.links.new(bsdf.outputs[0], out.inputs["Surface"])
+        for light in ("PointWarm", "PointExposure", "PointTemperature"):
+            obs[light].visible_glossy = False
+        obs["PointExposure"].visible_diffuse = False
     else:
         layer = bpy.context.view_layer
         for group, lights in GROUPS.items():
