@@ -6,7 +6,7 @@ STAMP := $(VENV)/.deps-stamp
 OUT := out
 
 .PHONY: venv test render render-core bench bench-extensions bench-bounds bench-indirect bench-workers \
-	bench-shafts bench-visgrid bench-lighttree bench-cycles bench-gi bench-export bench-viewport bench-dof bench-textures bench-cluster extension cluster check-images test-matrix clean
+	bench-shafts bench-visgrid bench-lighttree bench-cycles bench-gi bench-export bench-viewport bench-preview bench-dof bench-textures bench-cluster extension cluster check-images test-matrix clean
 
 venv: $(STAMP)
 
@@ -68,6 +68,9 @@ bench-export: $(STAMP)           # the add-on's scene export time (bpy)
 
 bench-viewport: $(STAMP)         # the viewport's first and full image after a light move (bpy)
 	$(PY) tools/bench/bench_viewport.py
+
+bench-preview: $(STAMP)          # material and light previews through the engine (bpy)
+	$(PY) tools/bench/bench_preview.py
 
 bench-dof: $(STAMP)              # depth of field's cost per sample
 	$(PY) tools/bench/bench_dof.py
