@@ -255,8 +255,11 @@ def _save_png(scene, result, path: str) -> None:
     h, w = result.radiance.shape[:2]
     rgba = np.empty((h, w, 4), np.float32)
     rgba[..., :3] = result.radiance
-    # Opaque unless the film is transparent (as Blender's own PNG output).
-    rgba[..., 3] = result.alpha if scene.render.film_transparent else 1.0
+    # Opaque unless the film is transparent (as Blender's own PNG output),
+    # but for holdouts (transparent either way, as Cycles).
+    holdout = getattr(result, "holdout", None)
+    opaque = 1.0 if holdout is None else 1.0 - holdout
+    rgba[..., 3] = result.alpha if scene.render.film_transparent else opaque
     image = bpy.data.images.new("Lightcuts PNG", w, h, alpha=True, float_buffer=True)
     try:
         image.pixels.foreach_set(np.ascontiguousarray(rgba[::-1]).ravel())

@@ -15,7 +15,7 @@ object and adds to no light group):
 | ``light_set_group`` | (S,) int32 | its light group, an index into ``light_group_names``; -1: none |
 | ``light_set_receivers`` | (S,O) bool | the objects its lights light (light linking) |
 | ``light_set_blockers`` | (S,O) bool | the objects that block its shadow rays (shadow linking) |
-| ``object_visibility`` | (O,) int32 | ``OBJECT_CAMERA``: camera rays see it; ``OBJECT_SHADOW``: it blocks shadow rays |
+| ``object_visibility`` | (O,) int32 | ``OBJECT_CAMERA``: camera rays see it; ``OBJECT_SHADOW``: it blocks shadow rays; ``OBJECT_HOLDOUT``: a holdout |
 | ``light_group_names`` | tuple of G str | the light groups (their passes: ``RenderResult.light_groups``) |
 
 O is the number of objects (``Scene.object_names``; 1 without objects).
@@ -43,6 +43,11 @@ reference (reference.py) and both cut refinements follow them alike and
 - **Camera**: camera rays, and their straight continuations through alpha,
   pass through objects without ``OBJECT_CAMERA`` (specular.py); reflected
   and refracted rays still see them, and they still cast shadows.
+- **Holdout** (Cycles' object holdout): a camera ray (or its straight
+  continuation through alpha) that meets a holdout object ends there and
+  leaves the pixel transparent: radiance 0 and alpha 0 for its share (the
+  data passes see a miss there, as Cycles'); any other ray meeting it ends
+  black; it still casts shadows.
 - **Light groups**: a point's radiance is split by the group of each cut
   node (``LightForest.node_group``; ``CutResult.light_groups``,
   ``RenderResult.light_groups`` (H,W,G,3)): the passes add up to the
@@ -69,7 +74,7 @@ import numpy as np
 SET_SHADOW = 1
 SET_NO_DIFFUSE, SET_NO_GLOSSY = 2, 4
 SET_LOBES = SET_NO_DIFFUSE | SET_NO_GLOSSY
-OBJECT_CAMERA, OBJECT_SHADOW = 1, 2
+OBJECT_CAMERA, OBJECT_SHADOW, OBJECT_HOLDOUT = 1, 2, 4
 
 # Scene fields (name -> dtype) of the light sets, None when absent
 SET_ARRAYS = {"light_set_omni": np.int32, "light_set_oriented": np.int32, "light_set_directional": np.int32,
@@ -134,6 +139,7 @@ class LightSets:
     lobes        (S+1,) int32 SET_NO_DIFFUSE | SET_NO_GLOSSY bits of each set,
                  or None when every set lights both lobes.
     camera_mask  (T,) bool triangles camera rays see, or None (all).
+    holdout_mask (T,) bool triangles of holdout objects, or None (none).
     """
 
     set_of: dict
@@ -144,6 +150,7 @@ class LightSets:
     camera_mask: np.ndarray | None
     n_groups: int
     lobes: np.ndarray | None = None
+    holdout_mask: np.ndarray | None = None
 
     @property
     def n_sets(self) -> int:
@@ -227,8 +234,9 @@ class LightSets:
         camera_mask = None if camera.all() else camera[tri_object]
         lobes = np.zeros(n_sets + 1, np.int32)
         lobes[:n_sets] = flags & SET_LOBES
+        holdout = (vis & OBJECT_HOLDOUT) != 0
         return cls(set_of, receives, shadow_class, masks, group, camera_mask, len(scene.light_group_names),
-                   lobes if lobes.any() else None)
+                   lobes if lobes.any() else None, holdout[tri_object] if holdout.any() else None)
 
     # -- the per-point mask ------------------------------------------------
     def receiving(self, points, pt, sets) -> np.ndarray | None:

@@ -71,6 +71,9 @@ class RenderResult:
     # (H,W,G,3) each light group's part of radiance (Scene.light_group_names,
     # lightsets.py), None without light groups
     light_groups: np.ndarray | None = None
+    # (H,W) the pixel's share covered by holdouts (lightsets.OBJECT_HOLDOUT;
+    # part of 1 - alpha: opaque output is 1 - holdout), None without holdouts
+    holdout: np.ndarray | None = None
 
     @property
     def direct(self) -> np.ndarray:
@@ -503,6 +506,8 @@ class Renderer:
                               block_size=block_size,
                               indirect=indirect, emission=emission, warnings=list(notes),
                               light_groups=np.zeros((h, w, n_groups, 3), np.float32) if n_groups else None)
+        if paths.holdout is not None:
+            result.holdout = np.zeros((h, w), np.float32)
         if grid_warning:
             result.warnings.append(grid_warning)
         if settings.aovs:  # data passes of the camera rays' first hits (aovs.py)
@@ -598,6 +603,8 @@ class Renderer:
             if s_groups is not None:
                 result.light_groups[yy, xx] = resolve(s_groups)
             alpha[yy, xx] = resolve(s_alpha)
+            if paths.holdout is not None:
+                result.holdout[yy, xx] = resolve(paths.holdout)
             cut_size[yy, xx] = s_cut[s0:s1].reshape(-1, spp).mean(1)
             shadow_rays[yy, xx] = s_rays[s0:s1].reshape(-1, spp).mean(1)
             with np.errstate(over="ignore"):  # (a bound beyond float32 is stored as inf)

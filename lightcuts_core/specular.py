@@ -109,6 +109,9 @@ class CameraPaths:
     camera_hit: np.ndarray | None = None
     camera_tri: np.ndarray | None = None
     camera_points: ShadingPoints | None = None
+    # (S,) float64 weight of camera (and straight) rays that ended on a
+    # holdout (lightsets.OBJECT_HOLDOUT; part of 1 - alpha), None: no holdouts
+    holdout: np.ndarray | None = None
 
 
 def fresnel_dielectric(cos_i: np.ndarray, eta: np.ndarray) -> np.ndarray:
@@ -254,6 +257,8 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
     camera_tracer = None   # (objects the camera does not see: lightsets.OBJECT_CAMERA)
     if rules is not None and rules.camera_mask is not None:
         camera_tracer = subset_tracer(tracer, rules.camera_mask)
+    holdout = None if rules is None else rules.holdout_mask   # (lightsets.OBJECT_HOLDOUT)
+    held_weight = np.zeros(n_samples) if holdout is not None else None
     while sample.size:
         hits = _intersect(tracer, camera_tracer, org, dirn, straight)
         if not camera:
@@ -266,7 +271,17 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
         lit_rays = np.flatnonzero(seen.max(1) > 0)
         if lit_rays.size:
             np.add.at(emission, sample[lit_rays], beta[lit_rays] * seen[lit_rays])
-        missed = hits.tri < 0
+        if holdout is not None:
+            # Holdouts: the ray ends; a camera (or straight) ray leaves its
+            # share of the pixel transparent (Cycles' object holdout).
+            held = np.flatnonzero(hits.tri >= 0)
+            held = held[holdout[hits.tri[held]]]
+            if held.size:
+                s = held[straight[held]]
+                np.add.at(escaped, sample[s], beta[s].mean(1))
+                np.add.at(held_weight, sample[s], beta[s].mean(1))
+                hits.tri[held] = -2      # (neither a miss nor a hit)
+        missed = hits.tri == -1
         # Misses: the world background.
         if missed.any():
             m = np.flatnonzero(missed)
@@ -315,7 +330,8 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
     order = np.argsort(psample, kind="stable")    # (camera hits first within a sample)
     return CameraPaths(sample=psample[order], primary=primary[order], points=points.take(order),
                        emission=emission, background=background, alpha=np.clip(1.0 - escaped, 0.0, 1.0),
-                       rays=rays, camera_hit=first[0], camera_tri=first[1], camera_points=first[2])
+                       rays=rays, camera_hit=first[0], camera_tri=first[1], camera_points=first[2],
+                       holdout=held_weight)
 
 
 def _intersect(tracer, camera_tracer, org, dirn, straight):

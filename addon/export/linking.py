@@ -16,6 +16,9 @@
   block its shadow rays. Each object or child collection of the collection
   is Included or Excluded (its link state); with any Included, only those
   (less the Excluded ones) take part, else every object but the Excluded;
+- an object's **Holdout** (Object > Visibility) or its collection's (the
+  view layer's Holdout toggle): it leaves its pixels transparent (alpha 0,
+  black), as Cycles;
 - **light groups** (``object.lightgroup``, ``world.lightgroup``, listed in
   the view layer's Light Groups): a light adds to its group's pass,
   Combined_<group>. A group not listed in the view layer writes no pass.
@@ -100,12 +103,32 @@ def light_key(ob) -> LightKey:
                     bool(getattr(ob, "visible_diffuse", True)), bool(getattr(ob, "visible_glossy", True)))
 
 
-def object_flags(ob) -> int:
-    """lightsets.OBJECT_* bits of a geometry object's Ray Visibility."""
-    from lightcuts_core.lightsets import OBJECT_CAMERA, OBJECT_SHADOW
+def object_flags(ob, holdout_names=frozenset()) -> int:
+    """lightsets.OBJECT_* bits of a geometry object's Ray Visibility and
+    Holdout (its own, or its name in ``holdout_names``: holdout_objects)."""
+    from lightcuts_core.lightsets import OBJECT_CAMERA, OBJECT_HOLDOUT, OBJECT_SHADOW
     ob = getattr(ob, "original", None) or ob
     return ((OBJECT_CAMERA if getattr(ob, "visible_camera", True) else 0)
-            | (OBJECT_SHADOW if getattr(ob, "visible_shadow", True) else 0))
+            | (OBJECT_SHADOW if getattr(ob, "visible_shadow", True) else 0)
+            | (OBJECT_HOLDOUT if getattr(ob, "is_holdout", False) or ob.name in holdout_names else 0))
+
+
+def holdout_objects(view_layer) -> frozenset:
+    """Names of the objects in the view layer's collections set to Holdout
+    (not excluded)."""
+    names = set()
+
+    def walk(layer_collection, held):
+        for child in layer_collection.children:
+            if child.exclude:
+                continue
+            h = held or child.holdout
+            if h:
+                names.update(ob.name for ob in child.collection.objects)
+            walk(child, h)
+
+    walk(view_layer.layer_collection, False)
+    return frozenset(names)
 
 
 def resolve(key_list, key_index: dict, object_names, object_flags_by_name: dict, group_names) -> dict:

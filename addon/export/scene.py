@@ -161,7 +161,8 @@ def _export_scene(depsgraph, settings, width, height, warnings, camera_object=No
                                     np.full(n_emit, key_list.index(linking.PLAIN), np.int32)]),
         "directional": np.concatenate([light_arrays.get("keys_directional", np.zeros(0, np.int32)),
                                        np.full(n_world, key_list.index(world_key), np.int32)])}
-    flags = {ob.name: linking.object_flags(ob) for ob in objects if ob.type in GEOMETRY_TYPES}
+    held = linking.holdout_objects(depsgraph.view_layer)
+    flags = {ob.name: linking.object_flags(ob, held) for ob in objects if ob.type in GEOMETRY_TYPES}
     groups = [g.name for g in getattr(depsgraph.view_layer, "lightgroups", ())]
     set_fields = linking.resolve(key_list, key_index, meshes.object_names, flags, groups)
 

@@ -13,8 +13,9 @@ change a Cycles render are named:
 - view layer: light groups with indirect light on (their passes hold direct
   light only), and Blender passes switched on that the engine
   does not produce (the passes it writes are listed in ``passes.py``);
-  collections set to Holdout or Indirect Only.
-- objects: Holdout, Shadow Catcher, light linking and shadow linking of
+  collections set to Indirect Only.
+- objects: Shadow Catcher (Holdout, of objects and collections, is
+  honoured: linking.py), light linking and shadow linking of
   emissive objects (those of lights are honoured: linking.py; with indirect
   light on, a light's linking applies to its direct light only), light
   group membership, Ray Visibility (Glossy / Transmission / Volume Scatter
@@ -138,9 +139,6 @@ def _view_layer_settings(view_layer, produced: set, warnings, indirect=False):
         for child in layer_collection.children:
             if child.exclude:
                 continue
-            if child.holdout:
-                warnings.append(f"Collection '{child.name}': Holdout is not supported; its objects render "
-                                "as usual")
             if child.indirect_only:
                 warnings.append(f"Collection '{child.name}': Indirect Only is not supported; its objects "
                                 "render as usual")
@@ -156,8 +154,6 @@ def _object_settings(ob, indirect: bool, warnings):
     what = "Light" if is_light else "Object"
     # (a light's Holdout / Shadow Catcher flags mean nothing; new light
     # objects have is_shadow_catcher set)
-    if not is_light and getattr(ob, "is_holdout", False):
-        warnings.append(f"{what} '{name}': Holdout is not supported; rendered as a normal object")
     if not is_light and getattr(ob, "is_shadow_catcher", False):
         warnings.append(f"{what} '{name}': Shadow Catcher is not supported; rendered as a normal object")
     linking = getattr(ob, "light_linking", None)

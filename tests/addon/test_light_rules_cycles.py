@@ -110,3 +110,30 @@ def test_light_group_passes_sum_to_combined_and_match_cycles(addon, tmp_path):
     node.scene = scene
     outputs = {s.name for s in node.outputs if s.enabled}
     assert {"Combined_warm", "Combined_cool"} <= outputs, sorted(outputs)
+
+
+def test_holdout_matches_cycles(addon):
+    """BoxA a holdout, BoxB in a Holdout collection: where Cycles leaves
+    the pixel transparent (alpha 0 with the film opaque, black) so does
+    Lightcuts (RenderResult.holdout 1, alpha 0, black), and the rest of the
+    image (the boxes' shadows included) matches Cycles within 2%. (The
+    core's alpha is 0 on the background too, film transparent or not:
+    RenderResult.holdout tells them apart.)"""
+    scene = light_rule_scenes.build("holdout")
+    record = render(scene)
+    assert not [m for level, m in record["reports"] if "Holdout" in m], record["reports"]
+    ref = reference("holdout")
+    alpha_ref = np.asarray(oiio.ImageBuf(os.path.join(DATA, "cycles_rules_holdout_alpha.exr")).get_pixels(oiio.FLOAT),
+                           np.float64)[..., 0]
+    res = record["result"]
+    hole = alpha_ref < 0.5
+    assert hole.sum() > 200
+    agree = (res.holdout > 0.5) == hole
+    assert agree.mean() >= 0.995, (agree.size - agree.sum())
+    np.testing.assert_array_equal(res.radiance[hole & agree], 0)
+    np.testing.assert_array_equal(res.alpha[hole & agree], 0)
+    stats = check_units.compare(res.radiance.astype(np.float64), ref)
+    print(f"holdout: {hole.sum()} transparent px (alpha agrees on {agree.mean():.4f}), mean |rel err| "
+          f"{100 * stats['mean_rel_err']:.2f}%, bias {100 * stats['bias']:+.2f}% over {stats['pixels']} px")
+    assert stats["mean_rel_err"] <= MEAN_REL_ERR, stats
+    assert abs(stats["bias"]) <= BIAS, stats

@@ -23,11 +23,6 @@ def _collection(scene, name, *objects):
     return coll
 
 
-def _set_holdout(scene):
-    bpy.data.objects["Box"].is_holdout = True
-    return ("Box", "Holdout")
-
-
 def _set_catcher(scene):
     bpy.data.objects["Box"].is_shadow_catcher = True
     return ("Box", "Shadow Catcher")
@@ -114,10 +109,11 @@ def _set_panoramic(scene):
     return ("Camera", "panoramic", "FISHEYE_EQUISOLID")
 
 
-def _set_collection_holdout(scene):
+def _set_collection_indirect_only(scene):
+    # (a collection's Holdout is honoured)
     _collection(scene, "Masked", bpy.data.objects["Box"])
-    bpy.context.view_layer.layer_collection.children["Masked"].holdout = True
-    return ("Masked", "Holdout")
+    bpy.context.view_layer.layer_collection.children["Masked"].indirect_only = True
+    return ("Masked", "Indirect Only")
 
 
 def _set_volume_material(scene):
@@ -176,10 +172,10 @@ def _set_shadow_catcher_pass(scene):
 
 
 KINDS = {f.__name__[5:]: f for f in (
-    _set_holdout, _set_catcher, _set_object_linking, _set_linking_indirect, _set_volume_visibility,
+    _set_catcher, _set_object_linking, _set_linking_indirect, _set_volume_visibility,
     _set_light_transmission_visibility, _set_glossy_visibility, _set_light_diffuse_visibility, _set_light_seen,
     _set_diffuse_visibility_indirect, _set_light_group, _set_view_layer_light_groups, _set_motion_blur,
-    _set_dof_ratio, _set_panoramic, _set_collection_holdout, _set_volume_material, _set_world_volume,
+    _set_dof_ratio, _set_panoramic, _set_collection_indirect_only, _set_volume_material, _set_world_volume,
     _set_displacement, _set_hair, _set_volume_object, _set_pass_vector, _set_shadow_catcher_pass)}
 
 
@@ -202,6 +198,9 @@ def test_honoured_settings_give_no_warning(empty_scene):
     light.light_linking.blocker_collection = _collection(empty_scene, "Blockers")
     bpy.ops.scene.view_layer_add_lightgroup(name="Key")
     light.lightgroup = "Key"
+    bpy.data.objects["Floor"].is_holdout = True
+    _collection(empty_scene, "Masked", box)
+    bpy.context.view_layer.layer_collection.children["Masked"].holdout = True
     assert _warnings(empty_scene) == []
 
 
@@ -219,10 +218,10 @@ def test_render_still_runs_with_warnings_in_the_report(empty_scene):
     from blender_scenes import render_lightcuts
     basic_scene(empty_scene)
     empty_scene.render.resolution_x, empty_scene.render.resolution_y = 16, 12
-    bpy.data.objects["Box"].is_holdout = True
+    bpy.data.objects["Box"].is_shadow_catcher = True
     empty_scene.render.use_motion_blur = True
     record = render_lightcuts(empty_scene)
     assert record["error"] is None
     messages = [m for level, m in record["reports"] if level == 'WARNING']
-    assert any("Box" in m and "Holdout" in m for m in messages), messages
+    assert any("Box" in m and "Shadow Catcher" in m for m in messages), messages
     assert any("Motion blur" in m for m in messages), messages

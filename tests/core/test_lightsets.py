@@ -272,3 +272,22 @@ def test_a_set_without_a_lobe_is_the_scene_without_that_albedo(lobe, field):
     x, r = approx.radiance @ lum, ref.radiance @ lum
     lit = r > 1e-3 * r.max()
     assert np.mean(np.abs(x[lit] - r[lit]) / r[lit]) < 0.02
+
+
+@pytest.mark.parametrize("mode", sorted(MODES))
+def test_holdout_leaves_its_pixels_transparent_and_keeps_its_shadow(mode):
+    """The lid a holdout: where the camera sees it, radiance 0 and alpha 0
+    (and the data passes a miss); everywhere else the plain image, the
+    lid's shadow included."""
+    scene = _tiny({"object_visibility": np.array([3, 3 | lightsets.OBJECT_HOLDOUT], np.int32)})
+    held = _render(scene, **MODES[mode])
+    plain = _render(_tiny({}), **MODES[mode])
+    lid = plain.aovs.object_index[..., 0] == 2
+    assert lid.sum() > 20
+    np.testing.assert_array_equal(held.radiance[lid], 0)
+    np.testing.assert_array_equal(held.alpha[lid], 0)
+    np.testing.assert_array_equal(held.aovs.object_index[lid], 0)
+    np.testing.assert_array_equal(held.alpha[~lid], plain.alpha[~lid])
+    # (block cuts: blocks that held lid pixels refine without them, within the error bound)
+    rtol = 1e-6 if mode == "plain" else 0.03
+    np.testing.assert_allclose(held.radiance[~lid], plain.radiance[~lid], rtol=rtol, atol=1e-7)

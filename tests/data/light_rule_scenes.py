@@ -15,6 +15,9 @@ BoxB; PointWarm, PointExposure, PointTemperature) with
   every light's Ray Visibility > Glossy off (the floor shows no highlight)
   and PointExposure's Diffuse off (it lights nothing: every surface is
   diffuse but the floor's lobe it does not light);
+- ``holdout``: BoxA a holdout (transparent and black where seen; it
+  still casts its shadows), BoxB in a collection set to Holdout in the view
+  layer;
 - ``groups``: the view layer's light groups "warm" (PointWarm) and "cool"
   (PointExposure, PointTemperature), their Combined_<group> passes on.
 
@@ -33,7 +36,7 @@ sys.path.insert(0, os.path.join(HERE, "..", "addon"))
 
 import matched_scenes  # noqa: E402
 
-NAMES = ("visibility", "linking", "lobes", "groups")
+NAMES = ("visibility", "linking", "lobes", "holdout", "groups")
 GROUPS = {"warm": ("PointWarm",), "cool": ("PointExposure", "PointTemperature")}
 
 
@@ -59,6 +62,12 @@ def build(name: str):
                                                                          [obs["Floor"], obs["BoxB"]])
         obs["PointExposure"].light_linking.blocker_collection = _collection(scene, "ExposureBlockers",
                                                                             [obs["BoxA"]])
+    elif name == "holdout":
+        obs["BoxA"].is_holdout = True
+        coll = bpy.data.collections.new("Masked")
+        scene.collection.children.link(coll)
+        coll.objects.link(obs["BoxB"])
+        bpy.context.view_layer.layer_collection.children["Masked"].holdout = True
     elif name == "lobes":
         nt = bpy.data.materials["Floor"].node_tree
         out = next(n for n in nt.nodes if n.bl_idname == "ShaderNodeOutputMaterial")

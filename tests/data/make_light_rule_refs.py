@@ -6,7 +6,9 @@ tests/data/light_rule_scenes.py rendered by Cycles 5.0.1 with the
 matched-scene settings (direct light, pixel-centre Gaussian 0.01 px
 filter), two seeds of N/2 samples averaged (make_cycles_refs.converge):
 tests/data/cycles_rules_<name>.exr; for "groups" also each light group's
-Combined_<group> pass, tests/data/cycles_rules_groups_<group>.exr.
+Combined_<group> pass, tests/data/cycles_rules_groups_<group>.exr; for
+"holdout" also the alpha of one pixel-centre sample (exactly 0 or 1 at a
+pixel centre), tests/data/cycles_rules_holdout_alpha.exr (in R, G, B).
 """
 
 from __future__ import annotations
@@ -44,8 +46,10 @@ def _read_layers(path):
             out.setdefault(layer.split(".", 1)[-1], {})[chan] = px[..., c]
         sub += 1
     inp.close()
-    return {k: np.stack([v[c] for c in "RGB"], -1).astype(np.float64) for k, v in out.items()
-            if all(c in v for c in "RGB")}
+    layers = {k: np.stack([v[c] for c in "RGB"], -1).astype(np.float64) for k, v in out.items()
+              if all(c in v for c in "RGB")}
+    layers["Combined.A"] = out["Combined"]["A"].astype(np.float64)
+    return layers
 
 
 def main(argv=None):
@@ -69,9 +73,15 @@ def main(argv=None):
                 bpy.ops.render.render(write_still=True)
                 passes = _read_layers(path)
                 layers[seed] = passes
+                layers[("alpha", seed)] = passes["Combined.A"]
                 return passes["Combined"]
 
             converge(render, f"rules_{name}", args.samples, os.path.join(HERE, f"cycles_rules_{name}.exr"))
+            if name == "holdout":
+                from tools.bench.cycles_reference import write_rgb
+                alpha = layers[("alpha", 1)]
+                write_rgb(os.path.join(HERE, "cycles_rules_holdout_alpha.exr"),
+                          np.repeat(alpha[..., None], 3, axis=2))
             if name == "groups":
                 for group in light_rule_scenes.GROUPS:
                     key = f"Combined_{group}"
