@@ -65,7 +65,7 @@ def render_lightcuts(kind, tmp_path, error=0.002):
     assert record.get("error") is None, record.get("error")
     # the frame was rendered by the Lightcuts engine (a bake in render_pre
     # once made Blender render it with Cycles, which matched the reference)
-    assert record.get("stats", {}).get("lights"), f"the Lightcuts engine did not render {kind}"
+    assert record.get("stats") is not None and record["stats"].lights > 0, f"the Lightcuts engine did not render {kind}"
     from tools.bench.cycles_reference import read_rgb
     return read_rgb(scene.render.filepath), record
 
