@@ -21,8 +21,8 @@ built for them.
 The first pass of a (re)start is made cheap: its stride is doubled until it
 has at most FIRST_PASS_PIXELS pixels (``pass_strides``) and it refines with
 an error of at least FIRST_PASS_ERROR and at most FIRST_PASS_MAX_CUT nodes,
-without indirect light (``first_pass_settings``); the later passes use the
-given settings.
+a cut per pixel, without indirect light (``first_pass_settings``); the
+later passes use the given settings.
 
 A pass renders in bands of whole tiles (about BAND_PIXELS each, one
 ``Renderer.render`` call with ``pixels``), through a tracer whose every ray
@@ -74,9 +74,10 @@ BAND_PIXELS = 1 << 14
 # FIRST_PASS_PIXELS pixels (a 960x540 view: stride 32, 30 x 17 pixels;
 # 480x270: 16), and it refines with at least FIRST_PASS_ERROR and at most
 # FIRST_PASS_MAX_CUT nodes, without indirect light (no VPLs to trace before
-# it). tools/bench/bench_viewport.py, the conference room at 960x540 after a
-# light move: see docs/PERFORMANCE.md. Against the same view at the
-# viewport's settings (error 0.05) its mean luminance differs by 3.8%.
+# it), with a cut per pixel. tools/bench/bench_viewport.py, the conference
+# room at 960x540 after a light move: see docs/PERFORMANCE.md. Against the
+# same view at the viewport's settings (error 0.05, block cuts) its
+# luminance differs by 4.6% on average.
 FIRST_PASS_PIXELS = 1024
 FIRST_PASS_ERROR = 0.2
 FIRST_PASS_MAX_CUT = 64
@@ -111,9 +112,13 @@ def pass_strides(strides: tuple, width: int, height: int, first_pass_pixels: int
 
 def first_pass_settings(settings: RenderSettings, error: float, max_cut: int) -> RenderSettings:
     """The cheaper settings of a restart's first pass: error at least
-    ``error``, max cut at most ``max_cut``, one sample, no indirect light."""
+    ``error``, max cut at most ``max_cut``, one sample, no indirect light,
+    a cut per pixel (its pixels are a stride apart: blocks of them are not
+    coherent; measured 0.26-0.29 s against 0.32-0.38 s with block cuts for
+    the conference room's 30x17 first pass, 12 runs each, load 9)."""
     return dataclasses.replace(settings, error=max(float(settings.error), float(error)),
-                               max_cut=min(int(settings.max_cut), int(max_cut)), spp=1, indirect=False)
+                               max_cut=min(int(settings.max_cut), int(max_cut)), spp=1, indirect=False,
+                               block_cuts=False)
 
 
 def lights_changed(a: Scene, b: Scene) -> bool:
