@@ -283,6 +283,8 @@ class ViewportExport:
                 self.tri_vertices, self.tri_material, self._emission, names, budgets[1], budgets[2])
         if 'lights' in kinds:
             self._export_lights(depsgraph)
+        from .export import linking
+        self._set_inputs = linking.set_inputs(depsgraph)   # (light sets: Ray Visibility, linking, holdout)
         self.warnings = (self._mesh_warnings + self._material_warnings + self._light_warnings
                          + self._emission_warnings)
         for k in ('materials', 'lights'):
@@ -386,6 +388,11 @@ class ViewportExport:
         world_dir = _light_arrays(self._world, LIGHT_GROUPS["directional"])
         for name in LIGHT_GROUPS["directional"]:
             fields[name] = np.concatenate([lights_dir[name], world_dir[name]]).astype(np.float32)
+        from .export import linking
+        fields.update(linking.scene_fields(self._set_inputs, self._lights,
+                                           int(self._emitters["oriented_position"].shape[0]),
+                                           int(world_dir["directional_direction"].shape[0]),
+                                           self._objects["object_names"]))
         d, s, e, names = self._material_arrays
         world = self._world_color if self._world_color is not None else np.zeros(3)
         scene = Scene(tri_vertices=self.tri_vertices, tri_normals=self.tri_normals,

@@ -163,3 +163,43 @@ def resolve(key_list, key_index: dict, object_names, object_flags_by_name: dict,
         out["object_visibility"] = vis
     out["light_group_names"] = groups
     return out
+
+
+@dataclasses.dataclass
+class SetInputs:
+    """What the light sets read from a depsgraph besides the lights (which
+    carry their LightKeys): the world's key, each geometry object's OBJECT_*
+    bits, the view layer's light groups."""
+
+    world_key: LightKey
+    object_flags: dict
+    groups: tuple
+
+
+def set_inputs(depsgraph) -> SetInputs:
+    from .mesh import GEOMETRY_TYPES
+    scene = depsgraph.scene
+    world_key = (LightKey(group=str(getattr(scene.world, "lightgroup", "") or ""))
+                 if scene.world is not None else PLAIN)
+    held = holdout_objects(depsgraph.view_layer)
+    flags = {ob.name: object_flags(ob, held) for ob in depsgraph.objects if ob.type in GEOMETRY_TYPES}
+    groups = tuple(g.name for g in getattr(depsgraph.view_layer, "lightgroups", ()))
+    return SetInputs(world_key, flags, groups)
+
+
+def scene_fields(inputs: SetInputs, light_arrays: dict, n_emitters: int, n_world: int, object_names) -> dict:
+    """The Scene's light-set fields (resolve) of the exported lights
+    (export_lights' arrays: their keys), the n_emitters emission lights
+    after them (plain) and the n_world lights of the world after the suns'."""
+    key_list = list(light_arrays.get("light_keys", []))
+    for k in (PLAIN, inputs.world_key):
+        if k not in key_list:
+            key_list.append(k)
+    none = np.zeros(0, np.int32)
+    key_index = {
+        "omni": light_arrays.get("keys_omni", none),
+        "oriented": np.concatenate([light_arrays.get("keys_oriented", none),
+                                    np.full(n_emitters, key_list.index(PLAIN), np.int32)]),
+        "directional": np.concatenate([light_arrays.get("keys_directional", none),
+                                       np.full(n_world, key_list.index(inputs.world_key), np.int32)])}
+    return resolve(key_list, key_index, object_names, inputs.object_flags, inputs.groups)

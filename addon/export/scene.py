@@ -146,25 +146,9 @@ def _export_scene(depsgraph, settings, width, height, warnings, camera_object=No
     # light sets (linking.py): the lights' keys (emitters: plain; the
     # world's lights: its light group) and the objects' Ray Visibility
     from . import linking
-    key_list = list(light_arrays.get("light_keys", []))
-    world_key = linking.LightKey(group=str(getattr(scene.world, "lightgroup", "") or "")) \
-        if scene.world is not None else linking.PLAIN
-    extra = {linking.PLAIN: None, world_key: None}
-    for k in extra:
-        if k not in key_list:
-            key_list.append(k)
-    n_emit = int(emitters["oriented_position"].shape[0])
-    n_world = int(world_dir["directional_direction"].shape[0])
-    key_index = {
-        "omni": light_arrays.get("keys_omni", np.zeros(0, np.int32)),
-        "oriented": np.concatenate([light_arrays.get("keys_oriented", np.zeros(0, np.int32)),
-                                    np.full(n_emit, key_list.index(linking.PLAIN), np.int32)]),
-        "directional": np.concatenate([light_arrays.get("keys_directional", np.zeros(0, np.int32)),
-                                       np.full(n_world, key_list.index(world_key), np.int32)])}
-    held = linking.holdout_objects(depsgraph.view_layer)
-    flags = {ob.name: linking.object_flags(ob, held) for ob in objects if ob.type in GEOMETRY_TYPES}
-    groups = [g.name for g in getattr(depsgraph.view_layer, "lightgroups", ())]
-    set_fields = linking.resolve(key_list, key_index, meshes.object_names, flags, groups)
+    set_fields = linking.scene_fields(linking.set_inputs(depsgraph), light_arrays,
+                                      int(emitters["oriented_position"].shape[0]),
+                                      int(world_dir["directional_direction"].shape[0]), meshes.object_names)
 
     lc_scene = Scene(
         tri_vertices=meshes.tri_vertices,

@@ -191,8 +191,17 @@ def _room(scene):
 def test_viewport_export_is_the_f12_export(addon, empty_scene):
     from lightcuts_addon.export.scene import export_scene
     from lightcuts_addon.viewport import ViewportExport
-    _room(empty_scene)
+    floor, box = _room(empty_scene)
     add_point_light(empty_scene, location=(-2, 1, 3), name="Second")
+    # light sets (lightcuts_core.lightsets): Ray Visibility, linking, a group
+    second = bpy.data.objects["Second"]
+    box.visible_shadow = False
+    second.data.use_shadow = False
+    receivers = bpy.data.collections.new("Receivers")
+    receivers.objects.link(floor)
+    second.light_linking.receiver_collection = receivers
+    bpy.ops.scene.view_layer_add_lightgroup(name="Key")
+    second.lightgroup = "Key"
     mat = bpy.data.materials["BoxMat"]                 # a textured colour
     nodes = mat.node_tree.nodes
     checker = nodes.new('ShaderNodeTexChecker')
@@ -200,6 +209,7 @@ def test_viewport_export_is_the_f12_export(addon, empty_scene):
     dg = bpy.context.evaluated_depsgraph_get()
     f12 = export_scene(dg).scene
     assert any(f12.mat_program)
+    assert f12.light_set_receivers is not None and f12.light_group_names == ("Key",)
     camera = {k: getattr(f12, k) for k in ("camera_to_world", "camera_type", "camera_fov", "width",
                                             "height", "clip_start", "clip_end", "camera_shift")}
     mine = ViewportExport(dg, empty_scene.lightcuts).scene(camera)
