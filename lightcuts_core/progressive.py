@@ -60,8 +60,10 @@ from .lightforest import LightForest
 from .render import RenderSettings, Renderer
 from .scene import Scene, with_camera
 
-# Coarse to fine. tools/bench/bench_viewport.py, the conference room at
-# 960x540 after a light move (a loaded machine): first image 10.1 s with
+# Coarse to fine (the first stride is raised by pass_strides for large
+# views). Session 7, before the first pass had its own settings:
+# tools/bench/bench_viewport.py, the conference room at 960x540 after a
+# light move (a loaded machine): first image 10.1 s with
 # strides (8, 4, 2, 1), 4.3 s with (16, 4, 1), 3.2 s with (32, 8, 2, 1)
 # (there the light forest's rebuild and each render's fixed costs dominate);
 # (16, 4, 1) renders 1.07 x the full image's pixels in all, (8, 4, 2, 1) 1.33 x.
