@@ -389,10 +389,9 @@ class ViewportExport:
         for name in LIGHT_GROUPS["directional"]:
             fields[name] = np.concatenate([lights_dir[name], world_dir[name]]).astype(np.float32)
         from .export import linking
-        fields.update(linking.scene_fields(self._set_inputs, self._lights,
-                                           int(self._emitters["oriented_position"].shape[0]),
+        fields.update(linking.scene_fields(self._set_inputs, self._lights, self._emitters,
                                            int(world_dir["directional_direction"].shape[0]),
-                                           self._objects["object_names"]))
+                                           self._objects["object_names"], self._objects["tri_object"]))
         d, s, e, names = self._material_arrays
         world = self._world_color if self._world_color is not None else np.zeros(3)
         scene = Scene(tri_vertices=self.tri_vertices, tri_normals=self.tri_normals,

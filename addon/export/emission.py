@@ -49,10 +49,12 @@ def export_emission(tri_vertices: np.ndarray, tri_material: np.ndarray, emission
 
     tri_vertices (T,3,3) world space, tri_material (T,), emission (M,3)
     radiance per material. Returns (arrays dict with oriented_position,
-    oriented_normal, oriented_intensity (N,3) float32, warnings)."""
+    oriented_normal, oriented_intensity (N,3) float32 and emitter_tri (N,)
+    int64, the triangle each light stands on; warnings)."""
     warnings: list[str] = []
     empty = {k: np.zeros((0, 3), np.float32)
              for k in ("oriented_position", "oriented_normal", "oriented_intensity")}
+    empty["emitter_tri"] = np.zeros(0, np.int64)
     emissive_mats = np.flatnonzero((emission > 0).any(axis=1))
     if emissive_mats.size == 0:
         return empty, warnings
@@ -87,6 +89,7 @@ def export_emission(tri_vertices: np.ndarray, tri_material: np.ndarray, emission
         "oriented_position": np.concatenate([pos + lift * n, pos - lift * n]).astype(np.float32),
         "oriented_normal": np.concatenate([n, -n]).astype(np.float32),
         "oriented_intensity": np.concatenate([intensity, intensity]).astype(np.float32),
+        "emitter_tri": np.concatenate([tri[owner], tri[owner]]).astype(np.int64),
     }
     names = sorted({mat_names[i] for i in np.unique(tri_material[tri])})
     warnings.append(

@@ -169,11 +169,27 @@ def resolve(key_list, key_index: dict, object_names, object_flags_by_name: dict,
 class SetInputs:
     """What the light sets read from a depsgraph besides the lights (which
     carry their LightKeys): the world's key, each geometry object's OBJECT_*
-    bits, the view layer's light groups."""
+    bits and, for emissive objects, LightKey (their light and shadow
+    linking, light group; by name, plain ones left out), the view layer's
+    light groups."""
 
     world_key: LightKey
     object_flags: dict
     groups: tuple
+    object_keys: dict = dataclasses.field(default_factory=dict)
+
+
+def geometry_key(ob) -> LightKey:
+    """The LightKey of the emission of a geometry object (its original)."""
+    ob = getattr(ob, "original", None) or ob
+    linking = getattr(ob, "light_linking", None)
+    receivers = blockers = None
+    if linking is not None:
+        if linking.receiver_collection is not None:
+            receivers = collection_members(linking.receiver_collection)
+        if linking.blocker_collection is not None:
+            blockers = collection_members(linking.blocker_collection)
+    return LightKey(True, str(getattr(ob, "lightgroup", "") or ""), receivers, blockers)
 
 
 def set_inputs(depsgraph) -> SetInputs:
@@ -182,24 +198,33 @@ def set_inputs(depsgraph) -> SetInputs:
     world_key = (LightKey(group=str(getattr(scene.world, "lightgroup", "") or ""))
                  if scene.world is not None else PLAIN)
     held = holdout_objects(depsgraph.view_layer)
-    flags = {ob.name: object_flags(ob, held) for ob in depsgraph.objects if ob.type in GEOMETRY_TYPES}
+    geometry = [ob for ob in depsgraph.objects if ob.type in GEOMETRY_TYPES]
+    flags = {ob.name: object_flags(ob, held) for ob in geometry}
+    keys = {ob.name: geometry_key(ob) for ob in geometry}
     groups = tuple(g.name for g in getattr(depsgraph.view_layer, "lightgroups", ()))
-    return SetInputs(world_key, flags, groups)
+    return SetInputs(world_key, flags, groups, {n: k for n, k in keys.items() if k != PLAIN})
 
 
-def scene_fields(inputs: SetInputs, light_arrays: dict, n_emitters: int, n_world: int, object_names) -> dict:
+def scene_fields(inputs: SetInputs, light_arrays: dict, emitters: dict, n_world: int, object_names,
+                 tri_object) -> dict:
     """The Scene's light-set fields (resolve) of the exported lights
-    (export_lights' arrays: their keys), the n_emitters emission lights
-    after them (plain) and the n_world lights of the world after the suns'."""
+    (export_lights' arrays: their keys), the emission lights after them
+    (emitters: export_emission's arrays, each light the key of its
+    triangle's object) and the n_world lights of the world after the suns'."""
     key_list = list(light_arrays.get("light_keys", []))
-    for k in (PLAIN, inputs.world_key):
+    names = tuple(object_names)
+    object_keys = [inputs.object_keys.get(n, PLAIN) for n in names] or [PLAIN]
+    for k in [PLAIN, inputs.world_key] + object_keys:
         if k not in key_list:
             key_list.append(k)
     none = np.zeros(0, np.int32)
+    emitter_tri = np.asarray(emitters.get("emitter_tri", np.zeros(0, np.int64)), np.int64)
+    object_key_index = np.array([key_list.index(k) for k in object_keys], np.int32)
+    emitter_object = (np.zeros(emitter_tri.size, np.int64) if tri_object is None or not len(names)
+                      else np.asarray(tri_object, np.int64)[emitter_tri])
     key_index = {
         "omni": light_arrays.get("keys_omni", none),
-        "oriented": np.concatenate([light_arrays.get("keys_oriented", none),
-                                    np.full(n_emitters, key_list.index(PLAIN), np.int32)]),
+        "oriented": np.concatenate([light_arrays.get("keys_oriented", none), object_key_index[emitter_object]]),
         "directional": np.concatenate([light_arrays.get("keys_directional", none),
                                        np.full(n_world, key_list.index(inputs.world_key), np.int32)])}
     return resolve(key_list, key_index, object_names, inputs.object_flags, inputs.groups)

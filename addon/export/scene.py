@@ -146,9 +146,9 @@ def _export_scene(depsgraph, settings, width, height, warnings, camera_object=No
     # light sets (linking.py): the lights' keys (emitters: plain; the
     # world's lights: its light group) and the objects' Ray Visibility
     from . import linking
-    set_fields = linking.scene_fields(linking.set_inputs(depsgraph), light_arrays,
-                                      int(emitters["oriented_position"].shape[0]),
-                                      int(world_dir["directional_direction"].shape[0]), meshes.object_names)
+    set_fields = linking.scene_fields(linking.set_inputs(depsgraph), light_arrays, emitters,
+                                      int(world_dir["directional_direction"].shape[0]), meshes.object_names,
+                                      meshes.tri_object)
 
     lc_scene = Scene(
         tri_vertices=meshes.tri_vertices,

@@ -14,11 +14,10 @@ change a Cycles render are named:
   light only), and Blender passes switched on that the engine
   does not produce (the passes it writes are listed in ``passes.py``);
   collections set to Indirect Only.
-- objects: Shadow Catcher (Holdout, of objects and collections, is
-  honoured: linking.py), light linking and shadow linking of
-  emissive objects (those of lights are honoured: linking.py; with indirect
-  light on, a light's linking applies to its direct light only), light
-  group membership, Ray Visibility (Glossy / Transmission / Volume Scatter
+- objects: Shadow Catcher (Holdout, of objects and collections, light and
+  shadow linking and light groups of lights and emissive objects are
+  honoured: linking.py; with indirect light on, a light's linking applies
+  to its direct light only), Ray Visibility (Glossy / Transmission / Volume Scatter
   off; Diffuse off with indirect light on, as diffuse rays exist only then;
   Camera and Shadow are honoured), hair particle systems; lights: Ray
   Visibility Camera on (Lightcuts never draws a light seen by the camera),
@@ -164,18 +163,8 @@ def _object_settings(ob, indirect: bool, warnings):
     if is_light and indirect and not (getattr(ob, "visible_diffuse", True) and getattr(ob, "visible_glossy", True)):
         warnings.append(f"Light '{name}': Ray Visibility > Diffuse / Glossy off applies to its direct light; "
                         "its indirect light (virtual point lights) still reaches every surface")
-    if linking is not None and not is_light:
-        if linking.receiver_collection is not None:
-            warnings.append(f"{what} '{name}': light linking (receiver collection "
-                            f"'{linking.receiver_collection.name}') is not supported; it lights every object")
-        if linking.blocker_collection is not None:
-            warnings.append(f"{what} '{name}': shadow linking (blocker collection "
-                            f"'{linking.blocker_collection.name}') is not supported; every object blocks "
-                            "its light")
-    group = getattr(ob, "lightgroup", "")
-    if group and not is_light:   # (lights' groups are honoured: linking.py)
-        warnings.append(f"{what} '{name}': light group '{group}' of an object is not supported (its "
-                        "emission is in no light group pass)")
+    # (light and shadow linking and light groups of lights and of emissive
+    # objects are honoured: linking.py)
     if is_light:
         light = ob.data
         # (area lights' shapes are drawn for the rays their Ray Visibility

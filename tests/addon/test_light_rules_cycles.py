@@ -137,3 +137,28 @@ def test_holdout_matches_cycles(addon):
           f"{100 * stats['mean_rel_err']:.2f}%, bias {100 * stats['bias']:+.2f}% over {stats['pixels']} px")
     assert stats["mean_rel_err"] <= MEAN_REL_ERR, stats
     assert abs(stats["bias"]) <= BIAS, stats
+
+
+def test_an_emissive_objects_light_goes_to_its_group(addon):
+    """BoxB emissive (an Emission shader) and in light group 'cool': the
+    oriented lights on its triangles are in that group's light set, and the
+    groups add up to the light at the shading points (Combined less the
+    emitters seen, the Emission pass)."""
+    scene = light_rule_scenes.build("groups")
+    mat = bpy.data.materials["BoxB"]
+    nt = mat.node_tree
+    out = next(n for n in nt.nodes if n.bl_idname == "ShaderNodeOutputMaterial")
+    emit = nt.nodes.new("ShaderNodeEmission")
+    emit.inputs["Strength"].default_value = 3.0
+    nt.links.new(emit.outputs[0], out.inputs["Surface"])
+    bpy.data.objects["BoxB"].lightgroup = "cool"
+    record = render(scene)
+    lc = record["scene"]
+    emitters = lc.light_set_oriented                       # (no area lights: every oriented light is BoxB's)
+    assert emitters.size > 0
+    cool = lc.light_group_names.index("cool")
+    np.testing.assert_array_equal(lc.light_set_group[emitters], cool)
+    res = record["result"]
+    lit = res.radiance - res.emission
+    np.testing.assert_allclose(res.light_groups.sum(2), lit, rtol=1e-5, atol=1e-6 * lit.max())
+    assert res.light_groups[..., cool, :].sum() > 0

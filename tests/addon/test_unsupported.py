@@ -28,13 +28,6 @@ def _set_catcher(scene):
     return ("Box", "Shadow Catcher")
 
 
-def _set_object_linking(scene):
-    # (the light and shadow linking of lights are honoured: test_linking_cycles.py)
-    coll = _collection(scene, "Receivers")
-    bpy.data.objects["Box"].light_linking.receiver_collection = coll
-    return ("Box", "light linking", "Receivers")
-
-
 def _set_linking_indirect(scene):
     coll = _collection(scene, "Receivers")
     bpy.data.objects["Light"].light_linking.receiver_collection = coll
@@ -75,12 +68,6 @@ def _set_diffuse_visibility_indirect(scene):
     scene.lightcuts.use_indirect = True
     bpy.data.objects["Box"].visible_diffuse = False
     return ("Box", "Diffuse")
-
-
-def _set_light_group(scene):
-    # (a light's group is honoured; an emissive object's is not)
-    bpy.data.objects["Box"].lightgroup = "Key"
-    return ("Box", "light group", "Key")
 
 
 def _set_view_layer_light_groups(scene):
@@ -172,9 +159,9 @@ def _set_shadow_catcher_pass(scene):
 
 
 KINDS = {f.__name__[5:]: f for f in (
-    _set_catcher, _set_object_linking, _set_linking_indirect, _set_volume_visibility,
+    _set_catcher, _set_linking_indirect, _set_volume_visibility,
     _set_light_transmission_visibility, _set_glossy_visibility, _set_light_diffuse_visibility, _set_light_seen,
-    _set_diffuse_visibility_indirect, _set_light_group, _set_view_layer_light_groups, _set_motion_blur,
+    _set_diffuse_visibility_indirect, _set_view_layer_light_groups, _set_motion_blur,
     _set_dof_ratio, _set_panoramic, _set_collection_indirect_only, _set_volume_material, _set_world_volume,
     _set_displacement, _set_hair, _set_volume_object, _set_pass_vector, _set_shadow_catcher_pass)}
 
@@ -199,6 +186,8 @@ def test_honoured_settings_give_no_warning(empty_scene):
     bpy.ops.scene.view_layer_add_lightgroup(name="Key")
     light.lightgroup = "Key"
     bpy.data.objects["Floor"].is_holdout = True
+    box.lightgroup = "Key"                      # (an emissive object's: honoured)
+    box.light_linking.receiver_collection = _collection(empty_scene, "BoxReceivers")
     _collection(empty_scene, "Masked", box)
     bpy.context.view_layer.layer_collection.children["Masked"].holdout = True
     assert _warnings(empty_scene) == []
