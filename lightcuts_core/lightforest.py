@@ -202,6 +202,16 @@ class LightForest:
         receives = None if rules is None else rules.receives
         if not np.array_equal(receives, self.receives):   # (light sets changed: build())
             return None
+        if rules is not None and self.node_set is not None:
+            # the sets' light groups and lobes, as build() would take them
+            group = rules.group[self.node_set] if rules.n_groups else None
+            partial = rules.lobes[self.node_set] != 0 if rules.lobes is not None else None
+            if (rules.n_groups != self.n_light_groups
+                    or (group is None) != (self.node_group is None)
+                    or (group is not None and not np.array_equal(group, self.node_group))
+                    or (partial is None) != (self.node_partial is None)
+                    or (partial is not None and not np.array_equal(partial, self.node_partial))):
+                return None
         position = np.zeros((self.rep.shape[0], 3), np.float32)
         normal = None
         for k, (pos, intensity, nrm) in enumerate(groups):

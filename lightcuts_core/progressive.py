@@ -84,7 +84,7 @@ FIRST_PASS_PIXELS = 1024
 FIRST_PASS_ERROR = 0.2
 FIRST_PASS_MAX_CUT = 64
 # Light fields of a Scene (a change of one of them changes the light forest).
-_LIGHT_PREFIXES = ("omni_", "oriented_", "directional_")
+_LIGHT_PREFIXES = ("omni_", "oriented_", "directional_", "light_set_")
 
 
 @dataclasses.dataclass
