@@ -38,12 +38,12 @@ import threading
 
 import numpy as np
 
-from .bounds import BOUND_INFLATE, BOX_MARGIN, _cone_frames, emitter_cos_ub_framed
+from .bounds import BOUND_INFLATE, BOX_MARGIN, _cone_frames, emitter_cos_ub_framed, ggx_d_bound
 from . import cuts as _cuts
 from .cuts import CutResult, CutStats, error_bounds, gather_mgv, limit_to_budget
 from .lightforest import LightForest
 from .scene import LIGHT_KINDS
-from .shading import luminance
+from .shading import ggx_table, luminance
 from .shadow import shadow_offset
 from .timing import PhaseTimer
 
@@ -63,7 +63,9 @@ _G_NFRAME, _G_NCOS, _G_NSIN = slice(6, 15), 15, 16
 _G_MFRAME, _G_MCOS, _G_MSIN = slice(17, 26), 26, 27
 _G_NMIN, _G_NMAX, _G_GLOSSY = 28, 29, 30
 _G_DIFFUSE, _G_SPECULAR = slice(32, 35), slice(35, 38)
-_G_COLS = 40
+# GGX points (shading.ggx_table): 1 if any, their a2 range, max rho_s K per channel
+_G_GGX, _G_AMIN, _G_AMAX, _G_GGXK = 40, 41, 42, slice(43, 46)
+_G_COLS = 48
 
 
 def _morton2(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -156,12 +158,25 @@ class _Groups:
             t[:, frame_cols] = frame.reshape(-1, 9)
             t[:, cos_col] = cos_b
             t[:, sin_col] = sin_b
-        glossy = p.specular[idx].max(axis=1) > 0
+        glossy = p.phong[idx]
+        ggx = p.ggx_lobe
+        if ggx is not None and ggx[idx].any():
+            # (the Phong columns over the Phong points only)
+            spec = np.where(glossy[:, None], p.specular[idx], 0)
+            t[:, _G_SPECULAR] = np.maximum.reduceat(spec, run, axis=0)
+            gg = ggx[idx]
+            gt = ggx_table(p)[idx]
+            t[:, _G_GGX] = np.maximum.reduceat(gg, run)
+            t[:, _G_AMIN] = np.minimum.reduceat(np.where(gg, gt[:, 0], np.inf), run)
+            t[:, _G_AMAX] = np.maximum.reduceat(np.where(gg, gt[:, 0], 0), run)
+            k = np.where(gg[:, None], p.specular[idx] * gt[:, 16:17], 0)
+            t[:, _G_GGXK] = np.maximum.reduceat(k, run, axis=0)
+            t[:, _G_AMIN] = np.where(np.isinf(t[:, _G_AMIN]), 0, t[:, _G_AMIN])
         expo = p.exponent[idx]
         n_min = np.minimum.reduceat(np.where(glossy, expo, np.inf), run)
         t[:, _G_NMIN] = np.where(np.isinf(n_min), 0, n_min)
         t[:, _G_NMAX] = np.maximum.reduceat(np.where(glossy, expo, 0), run)
-        t[:, _G_GLOSSY] = t[:, _G_SPECULAR].max(axis=1) > 0
+        t[:, _G_GLOSSY] = (t[:, _G_SPECULAR].max(axis=1) > 0) | (t[:, _G_GGX] > 0)
         return t
 
 
@@ -246,6 +261,15 @@ def group_upper_bound_mg(kind, rows, bbox_min, bbox_max, node_cone=None, min_d2=
         lobe = (gr[:, _G_NMAX] + 2) * INV_2PI * np.power(cos_lobe, n_min)
         mat[glossy] += gr[:, _G_SPECULAR] * lobe[:, None]
     mat *= cos_recv[:, None]
+    if glossy.size:
+        g2 = np.flatnonzero(gr[:, _G_GGX] > 0)
+        if g2.size:
+            # GGX points: M <= K D_ub over the block's a2 range (bounds.ggx_d_bound;
+            # the receiver cosine is in D G2 already)
+            a_lo = gr[g2, _G_AMIN]
+            a_hi = gr[g2, _G_AMAX] + (np.float32(0.5 * widen) if widen > 0 else np.float32(0))
+            d = ggx_d_bound(cos_lobe[g2], a_lo, a_hi)
+            mat[glossy[g2]] += gr[g2][:, _G_GGXK] * d[:, None]
     if kind == "directional":
         return mat * BOUND_INFLATE
     gap = np.maximum(np.maximum(lo, -hi), 0)

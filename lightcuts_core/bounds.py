@@ -58,7 +58,7 @@ from __future__ import annotations
 import numpy as np
 
 from .scene import LIGHT_KINDS
-from .shading import INV_2PI, INV_PI, LUMINANCE, ShadingPoints, orthonormal_basis, powf, scale_rows
+from .shading import INV_2PI, INV_PI, LUMINANCE, ShadingPoints, ggx_table, orthonormal_basis, powf, scale_rows
 
 # float32 safety factors (see the module docstring)
 BOX_MARGIN = np.float32(4e-6)      # absolute, times the box's L1 extent |c| + h
@@ -246,10 +246,42 @@ def _pick(a, sel):
     return a[sel] if isinstance(sel, slice) else np.take(a, sel, axis=0)
 
 
+# GGX lobes (shading.ggx_mg): the half vector's sin^2 bound is shrunk by a
+# relative GGX_S2_REL and an absolute GGX_S2_ABS (float32 rounding of the
+# directions, of 1 - cos, and of the mirror direction; see ggx_d_bound).
+GGX_S2_REL = np.float32(1 - 1e-3)
+GGX_S2_ABS = np.float32(1e-6)
+
+
+def ggx_d_bound(cos_lobe_ub, a2_lo, a2_hi=None):
+    """Upper bound (r,) of the GGX distribution D(h) over lights whose
+    direction wi has cos(wi, r) <= cos_lobe_ub (r the mirror of wo about n),
+    for a2 in [a2_lo, a2_hi] (a2_hi None: a2_lo).
+
+    The half vector h of wi and wo and the normal n (the half vector of r and
+    wo) make an angle of at least half the angle between wi and r: with R_x
+    the half turn about x, wi = R_h wo and r = R_n wo, and R_h R_n is a
+    rotation by twice the angle (h, n), which moves wo by at most that much.
+    So sin^2(n, h) >= sin^2(theta/2) = (1 - cos_lobe_ub) / 2, and D =
+    a2 / (pi (a2 + (1 - a2) sin^2)^2) decreases in sin^2. Over a2 in [lo, hi]
+    D is largest at a2 = sin^2 / cos^2 clamped to the range."""
+    s2 = np.float32(0.5) * (1 - np.minimum(cos_lobe_ub, 1))
+    s2 *= GGX_S2_REL
+    s2 -= GGX_S2_ABS
+    np.maximum(s2, 0, out=s2)
+    u = a2_lo
+    if a2_hi is not None:
+        u = np.clip(s2 / np.maximum(1 - s2, np.float32(1e-30)), a2_lo, a2_hi)
+    den = u + (1 - u) * s2
+    return u / (np.float32(np.pi) * den * den)
+
+
 def _glossy_lobe(points, rows, gi, c2, s, m2, widen=0.0):
     """Phong lobe bound (n+2)/(2pi) cos_lobe_ub^n for the glossy pairs gi
-    (their points ``rows``) -> (rg,) float32 (the specular albedo not
-    applied). widen > 0 (directional lights standing for up to a solid
+    (their points ``rows``) -> (lobe (rg,), ggx (rg,) or None) float32 (the
+    specular albedo not applied): ``ggx`` the GGX rows' bound of M / rho_s
+    (receiver cosine included; their ``lobe`` 0), None without GGX rows.
+    widen > 0 (directional lights standing for up to a solid
     angle Omega_max, widen = WIDEN_SAMPLES Omega_max / (2 pi),
     shading.widened_exponent): every light's
     exponent n' lies in [n / (1 + n widen), n], and for c <= 1
@@ -265,7 +297,22 @@ def _glossy_lobe(points, rows, gi, c2, s, m2, widen=0.0):
     n = n + 2
     n *= INV_2PI
     lobe *= n
-    return lobe
+    ggx = points.ggx_lobe
+    if ggx is None:
+        return lobe, None
+    gsel = np.take(ggx, rows)
+    if not gsel.any():
+        return lobe, None
+    # GGX rows: M <= F_ub D_ub / (4 n.wo (1 + Lambda(wo))), with G2 <= 1 / (1 +
+    # Lambda(wo)) and F <= A+ + B+ + C+ = rho_s (the E term is subtracted);
+    # not multiplied by the receiver cosine (it is in D G2 already)
+    t = np.take(ggx_table(points), rows, axis=0)
+    a2 = np.ascontiguousarray(t[:, 0])
+    d = ggx_d_bound(cos_lobe, a2, a2 + np.float32(0.5 * widen) if widen > 0 else None)
+    d *= t[:, 16]
+    lobe[gsel] = 0
+    d[~gsel] = 0
+    return lobe, d
 
 
 def _glossy_rows(points, sel, any_glossy):
@@ -324,11 +371,15 @@ def _upper_bound_chunk(kind, points, sel, bbox_min, bbox_max, cone, any_glossy, 
     cos_recv = _cos_ub_cols(_frame_cols(_pick(points.frame_normal, sel)), c2, s, m2)
     mat = _pick(points.diffuse, sel) * INV_PI
     glossy = _glossy_rows(points, sel, any_glossy)
+    lg = None
     if glossy is not None:
         gi, rows = glossy
-        lobe = _glossy_lobe(points, rows, gi, c2, s, m2, widen)
-        mat[gi] += scale_rows(np.take(points.specular, rows, axis=0), lobe)
+        lobe, lg = _glossy_lobe(points, rows, gi, c2, s, m2, widen)
+        spec = np.take(points.specular, rows, axis=0)
+        mat[gi] += scale_rows(spec.copy(), lobe)
     scale_rows(mat, cos_recv)
+    if lg is not None:
+        mat[gi] += scale_rows(spec, lg)
     if kind == "directional":
         # G = 1
         mat *= BOUND_INFLATE
@@ -431,15 +482,21 @@ def _error_chunk(kind, points, pt, table, nodes, any_glossy, out, min_d2=0.0, wi
     np.multiply(d[:, 2], il[2], out=t)
     mat += t
     glossy = _glossy_rows(points, pt, any_glossy)
-    lobe = None
+    lobe = lg = None
     if glossy is not None:
         gi, rows = glossy
-        lobe = _glossy_lobe(points, rows, gi, c2, s, m2, widen)
+        lobe, lg = _glossy_lobe(points, rows, gi, c2, s, m2, widen)
         sp = np.take(points.specular, rows, axis=0)
         ilg = np.take(node, gi, axis=0)
         sdot = sp[:, 0] * ilg[:, 6]
         sdot += sp[:, 1] * ilg[:, 7]
         sdot += sp[:, 2] * ilg[:, 8]
+        if lg is not None:
+            # GGX rows: their bound is not multiplied by the receiver cosine:
+            # lg / cg (cg > 0; where cg == 0 every light is below the horizon, M = 0)
+            cgg = np.take(cg, gi)
+            lg = np.divide(lg, cgg, out=np.zeros_like(lg), where=cgg > 0) * np.float32(1 + 1e-6)
+            lobe = lobe + lg
         sdot *= lobe
         sdot *= np.float32(np.pi)
         mat[gi] += sdot

@@ -264,6 +264,8 @@ class LightSets:
                 out.diffuse = np.zeros_like(out.diffuse)
             if lobes & SET_NO_GLOSSY:
                 out.specular = np.zeros_like(out.specular)
+                out.ggx = None   # (GGX lobes: their Fresnel coefficients, shading.ShadingPoints.ggx)
+                out._glossy = None
             cache[lobes] = out
         return cache[lobes]
 

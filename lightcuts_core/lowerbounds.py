@@ -152,7 +152,7 @@ def lower_bound_mg(kind: str, points: ShadingPoints, point_idx, bbox_min, bbox_m
 
     normal = _take(points.normal, point_idx).astype(np.float64)
     diffuse = _take(points.diffuse, point_idx).astype(np.float64)
-    glossy = _take(points.glossy, point_idx)
+    glossy = _take(points.phong, point_idx)
     mapped = getattr(points, "mapped", None)
     if mapped is not None and mapped.any():
         # normal / bump mapped points: the bump shadowing term (shading.py)
@@ -197,7 +197,7 @@ def lower_bound_mg(kind: str, points: ShadingPoints, point_idx, bbox_min, bbox_m
             cos_e = np.where((cos_t > 0) & ~whole, cos_e - COS_EPS, 0.0)
             g *= np.maximum(cos_e, 0.0)
 
-    # material: rho_d / pi (+ the glossy lobe's minimum) times cos_r,min
+    # material: rho_d / pi (+ the Phong lobe's minimum; a GGX lobe's is bounded by 0) times cos_r,min
     mat = diffuse * _INV_PI
     if glossy.any():
         gi = np.flatnonzero(glossy)

@@ -161,6 +161,7 @@ def surface_points(scene: Scene, tri_normal_geo: np.ndarray, origin, direction, 
         exponent=surface.exponent,
         smooth_normal=np.ascontiguousarray(smooth_n, np.float32) if mapped else None,
         object=None if scene.tri_object is None else scene.tri_object[tri],   # (light linking)
+        ggx=surface.ggx,
     )
     return hit, points, surface
 

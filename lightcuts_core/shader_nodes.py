@@ -38,6 +38,7 @@ import math
 
 import numpy as np
 
+from . import microfacet
 from . import textures as _textures
 from .shading import LUMINANCE
 MAX_EXPONENT = 10000.0
@@ -153,7 +154,10 @@ class Bundle:
     """A per-point weighted sum of closures (arrays (P,3) unless said):
     rough_w/rough_sum (P,) the glossy roughness weighted by the lobe's
     luminance, ior_w/ior_sum (P,) the dielectric IOR likewise, normal_sum
-    the closures' normals weighted by their luminance weight."""
+    the closures' normals weighted by their luminance weight; ggx_a, ggx_b,
+    ggx_c the GGX lobes' Fresnel coefficients (microfacet.py, their weights
+    and multiscatter compensation folded in; ``specular`` holds their sum),
+    eta_w/eta_sum (P,) the lobes' dielectric IOR weighted by ggx_c."""
 
     diffuse: np.ndarray
     specular: np.ndarray
@@ -166,12 +170,19 @@ class Bundle:
     ior_w: np.ndarray
     ior_sum: np.ndarray
     normal_sum: np.ndarray
+    ggx_a: np.ndarray
+    ggx_b: np.ndarray
+    ggx_c: np.ndarray
+    ggx_e: np.ndarray
+    eta_w: np.ndarray
+    eta_sum: np.ndarray
 
     @staticmethod
     def zeros(n: int) -> "Bundle":
         z3 = lambda: np.zeros((n, 3), np.float32)  # noqa: E731
         z1 = lambda: np.zeros(n, np.float32)  # noqa: E731
-        return Bundle(z3(), z3(), z3(), z3(), z3(), z3(), z1(), z1(), z1(), z1(), z3())
+        return Bundle(z3(), z3(), z3(), z3(), z3(), z3(), z1(), z1(), z1(), z1(), z3(), z3(), z3(), z3(), z3(),
+                      z1(), z1())
 
     def scaled(self, w: np.ndarray) -> "Bundle":
         w = np.asarray(w, np.float32)
@@ -182,6 +193,20 @@ class Bundle:
 
     def __add__(self, other: "Bundle") -> "Bundle":
         return Bundle(*(getattr(self, f.name) + getattr(other, f.name) for f in dataclasses.fields(self)))
+
+    def add_ggx(self, a, b, c, roughness, eta, normal, e=None) -> None:
+        """A GGX lobe of Fresnel A + B (1-c)^5 + C F_d(c, eta) - E c (1-c)^6
+        (each (P,3))."""
+        a, b, c = (np.asarray(x, np.float32) for x in (a, b, c))
+        self.ggx_a = self.ggx_a + a
+        self.ggx_b = self.ggx_b + b
+        self.ggx_c = self.ggx_c + c
+        if e is not None:
+            self.ggx_e = self.ggx_e + np.asarray(e, np.float32)
+        self.add_glossy(np.maximum(a, 0) + np.maximum(b, 0) + np.maximum(c, 0), roughness, normal)
+        wc = np.maximum(c @ LUMINANCE, 0)
+        self.eta_w = self.eta_w + wc
+        self.eta_sum = self.eta_sum + wc * eta
 
     def add_glossy(self, colour, roughness, normal) -> None:
         colour = np.asarray(colour, np.float32)
@@ -226,11 +251,13 @@ class Terms:
     transmission: np.ndarray
     transmission_reflection: np.ndarray
     ior: np.ndarray
+    ggx: np.ndarray | None = None   # (P,14) shading.ShadingPoints.ggx (None: no GGX lobe)
 
 
 def resolve(bundle: Bundle, shading_normal: np.ndarray) -> Terms:
     """alpha = 1 - mean(transparent); every other term divided by alpha
-    (the covered part); one Phong lobe of the weighted roughness; the IOR
+    (the covered part); one glossy lobe of the weighted roughness (GGX when
+    its closures are GGX lobes, alpha = roughness^2, else Phong); the IOR
     weighted likewise; the normal the weighted mean of the closures'."""
     alpha = np.clip(1.0 - np.clip(bundle.transparent, 0, None).mean(axis=1), 0.0, 1.0).astype(np.float32)
     cover = np.where(alpha > 1e-6, 1.0 / np.maximum(alpha, 1e-6), 0.0).astype(np.float32)[:, None]
@@ -239,9 +266,28 @@ def resolve(bundle: Bundle, shading_normal: np.ndarray) -> Terms:
     ior = np.where(bundle.ior_w > 0, bundle.ior_sum / np.maximum(bundle.ior_w, 1e-30), 1.5)
     length = np.linalg.norm(bundle.normal_sum, axis=1, keepdims=True)
     normal = np.where(length > 1e-12, bundle.normal_sum / np.maximum(length, 1e-30), shading_normal)
+    specular = np.clip(bundle.specular * cover, 0, 1).astype(np.float32)
+    ggx = None
+    is_ggx = (bundle.specular.max(axis=1) > 0) & (
+        (np.abs(bundle.ggx_a) + np.abs(bundle.ggx_b) + np.abs(bundle.ggx_c)).max(axis=1) > 0)
+    if is_ggx.any():
+        ggx = np.zeros((alpha.shape[0], 14), np.float32)
+        # a2 = alpha^2 = roughness^4 (a floor keeps the lobe finite: smoother is a mirror, surface.py)
+        ggx[:, 0] = np.where(is_ggx, np.maximum(np.asarray(rough, np.float64) ** 4, 1e-12), 0)
+        ggx[:, 1] = np.where(bundle.eta_w > 0, bundle.eta_sum / np.maximum(bundle.eta_w, 1e-30), 1.5)
+        ggx[:, 2:5] = bundle.ggx_a * cover
+        ggx[:, 5:8] = bundle.ggx_b * cover
+        ggx[:, 8:11] = bundle.ggx_c * cover
+        ggx[:, 11:14] = bundle.ggx_e * cover
+        ggx[~is_ggx, 2:] = 0
+        # the GGX rows' rho_s is their Fresnel bound (not clipped to 1: the
+        # multiscatter weight may exceed it)
+        specular = np.where(is_ggx[:, None], (bundle.specular * cover).astype(np.float32), specular)
+        exponent = np.where(is_ggx, 0, exponent).astype(np.float32)
     return Terms(
         diffuse=np.clip(bundle.diffuse * cover, 0, 1).astype(np.float32),
-        specular=np.clip(bundle.specular * cover, 0, 1).astype(np.float32),
+        specular=specular,
+        ggx=ggx,
         exponent=exponent,
         normal=np.ascontiguousarray(normal, np.float32),
         alpha=alpha,
@@ -250,6 +296,22 @@ def resolve(bundle: Bundle, shading_normal: np.ndarray) -> Terms:
         transmission_reflection=np.clip(bundle.transmission_reflection * cover, 0, 1).astype(np.float32),
         ior=np.maximum(ior, 1.0).astype(np.float32),
     )
+
+
+def phong_fallback(terms: Terms) -> tuple:
+    """(specular (P,3), exponent (P,)): a normalised Phong lobe standing for
+    the GGX lobes of ``terms`` where a consumer does not evaluate materials
+    per point (the Scene's mat_* constants): rho_s = F(1) the lobe's Fresnel
+    factor head-on (its weights included), n = 2 / alpha^2 - 2. Elsewhere
+    the terms' own."""
+    if terms.ggx is None:
+        return terms.specular, terms.exponent
+    g = terms.ggx
+    is_ggx = g[:, 0] > 0
+    f1 = g[:, 2:5] + g[:, 8:11] * microfacet.fresnel_dielectric(np.ones(g.shape[0]), g[:, 1])[:, None]
+    spec = np.where(is_ggx[:, None], np.clip(f1, 0, 1), terms.specular).astype(np.float32)
+    expo = np.where(is_ggx, roughness_to_exponent(np.asarray(g[:, 0], np.float64) ** 0.25), terms.exponent)
+    return spec, expo.astype(np.float32)
 
 
 # ---------------------------------------------------------------------------
@@ -804,10 +866,24 @@ def _bump(ctx, args, p):
 def _principled(ctx, args, p):
     """args: base, metallic, roughness, ior, alpha, normal, specular level,
     specular tint, transmission, emission colour, emission strength.
-    Layering of closure.h (addon/export/materials.py): the dielectric
-    specular layer reflects E(mu_o), its directional albedo at the view
-    (``dielectric_albedo``), and the diffuse base under it gets 1 - E(mu_o)
-    (Cycles' closure_layering_weight); the Phong lobe carries rho_s = E."""
+
+    Cycles 5.0's layering (intern/cycles/kernel/svm/closure.h, Principled
+    BSDF, Multiscatter GGX, addon/export/materials.py): (1-a) Transparent +
+    a (emission + m metal + (1-m) (t glass + (1-t) (specular over
+    diffuse))). GGX lobes of alpha = roughness^2 (microfacet.py):
+
+    - metal: F82-tint Fresnel (Kutz et al. 2021) of F0 = min(Base Color, 1)
+      and tint min(Specular Tint, 1): mix(F0, 1, (1-c)^5) - b c (1-c)^6,
+      F_ss = mix(F0, 1, 1/21) - b / 126 (microfacet.f82_tint_b).
+    - dielectric specular: Specular IOR Level s scales F0 = ((IOR-1)/(IOR+1))^2
+      by 2 s (0.5: unchanged) and the IOR follows, eta = (1 + sqrt F0) / (1 -
+      sqrt F0); Fresnel mix(F0 T, 1, (F_d(c, eta) - F0) / (1 - F0)) (T the
+      Specular Tint); F_ss the same remap of Kulla & Conty's mean F_d.
+    - each lobe times its multiscatter weight W(mu_o) (microfacet.multiscatter_weight).
+    - the diffuse base under the dielectric layer: weight w (1 - max_c
+      A_c), A = E(mu_o) W mix(F0 T, 1, s(mu_o)) the layer's albedo at the
+      view (Cycles' closure_layering_weight of bsdf_albedo; s the remap's
+      mean over the lobe, microfacet.remap_s)."""
     n = ctx.n
     base = np.clip(_v(args[0], n), 0, None)
     metallic = np.clip(_f(args[1], n), 0, 1)
@@ -823,133 +899,42 @@ def _principled(ctx, args, p):
     b.transparent = np.repeat((1 - alpha)[:, None], 3, axis=1)
     b.emission = alpha[:, None] * emission
     clamped = np.minimum(base, 1)
-    b.add_glossy((alpha * metallic)[:, None] * clamped, rough, normal)
+    mu = np.clip(np.abs(np.einsum("ij,ij->i", normal, ctx.incoming)), 0, 1)
+    zero = np.zeros((n, 3), np.float32)
+    # metal: F = mix(F0, 1, (1-c)^5) - e c (1-c)^6 (A = F0, B = 1 - F0, E = e),
+    # W with F_ss = mix(F0, 1, 1/21) - e / 126
+    wm = alpha * metallic
+    if np.any(wm > 0):
+        e82 = microfacet.f82_tint_b(clamped, np.minimum(tint, 1))
+        fss = np.clip(clamped + (1 - clamped) / 21 - e82 / 126, 0, 1)
+        w3 = wm[:, None] * microfacet.multiscatter_weight(rough, mu, fss)
+        b.add_ggx(w3 * clamped, w3 * (1 - clamped), zero, rough, np.full(n, 1.5), normal, w3 * e82)
     w = alpha * (1 - metallic)
     b.add_dielectric((w * trans)[:, None] * np.sqrt(clamped), np.repeat((w * trans)[:, None], 3, axis=1),
                      ior, normal)
     w = w * (1 - trans)
-    # F0 = ((ior - 1) / (ior + 1))^2 * 2 level (Specular IOR Level 0.5 = unchanged)
-    f0 = np.clip(((ior - 1) / (ior + 1)) ** 2 * 2 * level, 0, 1)
-    mu = np.abs(np.einsum("ij,ij->i", normal, ctx.incoming))
-    e = dielectric_albedo(mu, rough * rough, f0)                  # (P,) E(mu_o)
-    b.add_diffuse((w * (1 - e))[:, None] * base, normal)
-    # the Phong lobe reflects E(mu_o) in all: rho_s = E / A_phong(mu_o, n)
-    a = phong_albedo(mu, roughness_to_exponent(rough))
-    b.add_glossy((w * e / np.maximum(a, 1e-3))[:, None] * np.minimum(tint, 1), rough, normal)
+    # Specular IOR Level: F0 *= 2 level, eta = ior_from_F0(F0)
+    f0 = microfacet.f0_from_ior(ior.astype(np.float64))
+    adjust = level != 0.5
+    f0 = np.where(adjust, f0 * 2 * level, f0)
+    eta = np.where(adjust, microfacet.ior_from_f0(f0), ior)
+    f0r = microfacet.f0_from_ior(eta)                      # F0 of eta (f0 unless clamped at 0.99)
+    layer = eta != 1.0
+    f0t = np.clip(f0[:, None] * tint, 0, 1)                # Cycles saturates F0 T
+    # mix(f0 T, 1, (F_d - f0r) / (1 - f0r)) = A + C F_d
+    cc = (1 - f0t) / np.maximum(1 - f0r, 1e-6)[:, None]
+    aa = f0t - cc * f0r[:, None]
+    s_ss = np.clip((microfacet.dielectric_fss(eta) - f0r) / np.maximum(1 - f0r, 1e-6), 0, 1)
+    fss = f0t + (1 - f0t) * s_ss[:, None]
+    wd = microfacet.multiscatter_weight(rough, mu, fss)    # (P,3)
+    lw = (w * layer)[:, None] * wd
+    b.add_ggx(lw * aa, zero, lw * cc, rough, eta, normal)
+    # layering: the diffuse base gets w (1 - max_c albedo_c)
+    s_tab = microfacet.remap_s(rough, mu, eta)
+    albedo = microfacet.albedo_e(rough, mu)[:, None] * wd * (f0t + (1 - f0t) * s_tab[:, None])
+    below = np.where(layer, np.clip(1 - albedo.max(axis=1), 0, 1), 1.0)
+    b.add_diffuse((w * below)[:, None] * base, normal)
     return b,
-
-
-_PHONG_CACHE: dict = {}
-
-
-def _phong_curve(n: float) -> np.ndarray:
-    """A(mu) at _ALBEDO_MU: the directional albedo of the core's normalised
-    Phong lobe, int (n+2)/(2 pi) max(0, r.wi)^n max(0, N.wi) dw_i, by
-    quadrature (r the mirror direction of a view at cosine mu)."""
-    curve = _PHONG_CACHE.get(n)
-    if curve is not None:
-        return curve
-    mu = np.maximum(_ALBEDO_MU, 1e-3)[:, None, None]
-    # integrate in the lobe's own frame (about r): alpha from r, beta around it
-    na, nb = 96, 64
-    amax = min(math.pi, 8.0 / math.sqrt(max(n, 1.0)) + 0.05) if n > 4 else math.pi
-    al = (np.arange(na) + 0.5) * (amax / na)
-    be = (np.arange(nb) + 0.5) * (2 * math.pi / nb)
-    ca, sa = np.cos(al)[None, :, None], np.sin(al)[None, :, None]
-    cb = np.cos(be)[None, None, :]
-    # r = (sqrt(1 - mu^2), 0, mu); a frame (t, b, r) with t in the x-z plane
-    sr = np.sqrt(1 - mu ** 2)
-    # N . wi with wi = ca r + sa (cb t + sb b), t = (mu, 0, -sr)
-    cos_n = ca * mu + sa * cb * (-sr)
-    f = (n + 2) / (2 * math.pi) * np.maximum(ca, 0) ** n * np.maximum(cos_n, 0)  # max(0, r.wi)^n
-    a = (f * sa).sum(axis=(1, 2)) * (amax / na) * (2 * math.pi / nb)
-    curve = np.clip(a, 0, 2).astype(np.float32)
-    _PHONG_CACHE[n] = curve
-    return curve
-
-
-def phong_albedo(mu: np.ndarray, exponent: np.ndarray) -> np.ndarray:
-    """(P,) A(mu, n) of the normalised Phong lobe (_phong_curve), exponents
-    quantised to 1/32 of an octave."""
-    mu = np.clip(np.asarray(mu, np.float64), 0, 1)
-    q = np.round(np.log2(np.maximum(np.asarray(exponent, np.float64), 1.0)) * 32) / 32
-    out = np.empty(mu.shape[0], np.float32)
-    values, inverse = np.unique(q, return_inverse=True)
-    for k, lq in enumerate(values):
-        rows = np.flatnonzero(inverse.reshape(-1) == k)
-        out[rows] = np.interp(mu[rows], _ALBEDO_MU, _phong_curve(float(2.0 ** lq)))
-    return out
-
-
-_ALBEDO_MU = np.linspace(0.0, 1.0, 33)
-_ALBEDO_CACHE: dict = {}
-
-
-def _fresnel_dielectric(cos_i, eta):
-    """Unpolarised Fresnel reflectance of a dielectric of relative index eta."""
-    c = np.abs(cos_i)
-    g2 = eta * eta - 1 + c * c
-    g = np.sqrt(np.maximum(g2, 0))
-    a = (g - c) / np.maximum(g + c, 1e-30)
-    b = (c * (g + c) - 1) / np.maximum(c * (g - c) + 1, 1e-30)
-    return np.where(g2 > 0, 0.5 * a * a * (1 + b * b), 1.0)
-
-
-def _albedo_curve(a2: float, f0: float) -> np.ndarray:
-    """E(mu) at _ALBEDO_MU of single-scattering GGX (alpha^2 = a2, Smith G)
-    with the real Fresnel of the IOR whose F0 is f0, by quadrature over the
-    hemisphere of light directions:
-    E(mu_o) = int D G F / (4 mu_o mu_i) mu_i dw_i."""
-    key = (a2, f0)
-    curve = _ALBEDO_CACHE.get(key)
-    if curve is not None:
-        return curve
-    sf = math.sqrt(min(max(f0, 0.0), 0.999))
-    eta = (1 + sf) / (1 - sf)
-    if a2 < 0.1 ** 4:
-        # (nearly) smooth: the lobe is a mirror, E = F(mu)
-        curve = np.clip(_fresnel_dielectric(_ALBEDO_MU, eta), 0, 1).astype(np.float32)
-        _ALBEDO_CACHE[key] = curve
-        return curve
-    mu_o = np.maximum(_ALBEDO_MU, 1e-3)[:, None, None]
-    nt, nphi = 64, 64
-    ti = (np.arange(nt) + 0.5) * (0.5 * math.pi / nt)
-    phi = (np.arange(nphi) + 0.5) * (math.pi / nphi)                 # symmetric in phi: [0, pi] twice
-    ct, st = np.cos(ti)[None, :, None], np.sin(ti)[None, :, None]
-    cp = np.cos(phi)[None, None, :]
-    so = np.sqrt(1 - mu_o ** 2)
-    wi = (st * cp, st * np.sin(phi)[None, None, :], ct)
-    hx, hy, hz = wi[0] + so, wi[1], wi[2] + mu_o
-    hl = np.sqrt(hx * hx + hy * hy + hz * hz)
-    cos_h = hz / hl
-    cos_oh = (so * hx + mu_o * hz) / hl
-    a2 = max(a2, 1e-7)
-    d = a2 / (math.pi * (cos_h ** 2 * (a2 - 1) + 1) ** 2)
-    g1 = lambda m: 2 * m / (m + np.sqrt(a2 + (1 - a2) * m * m))  # noqa: E731
-    f = d * g1(mu_o) * g1(ct) * _fresnel_dielectric(cos_oh, eta) / (4 * mu_o * ct)
-    e = (f * ct * st).sum(axis=(1, 2)) * (0.5 * math.pi / nt) * (2 * math.pi / nphi)
-    curve = np.clip(e, 0, 1).astype(np.float32)
-    _ALBEDO_CACHE[key] = curve
-    return curve
-
-
-def dielectric_albedo(mu: np.ndarray, alpha: np.ndarray, f0: np.ndarray) -> np.ndarray:
-    """(P,) directional albedo E(mu_o) of the Principled BSDF's dielectric
-    specular layer: GGX of alpha = roughness^2, the real Fresnel of the IOR
-    whose normal reflectance is F0. The (alpha, F0) pairs are quantised
-    (1/256 in alpha, 1e-6 in F0), each distinct pair's curve E(mu) computed
-    once (a small quadrature, _albedo_curve) and interpolated in mu."""
-    mu = np.clip(np.asarray(mu, np.float64), 0, 1)
-    qa = np.round(np.asarray(alpha, np.float64) * 256) / 256
-    qf = np.round(np.asarray(f0, np.float64), 6)
-    out = np.empty(mu.shape[0], np.float32)
-    pairs, inverse = np.unique(np.stack([qa, qf], axis=1), axis=0, return_inverse=True)
-    inverse = inverse.reshape(-1)
-    for k, (a, f) in enumerate(pairs):                    # distinct (roughness, F0): few per material
-        rows = np.flatnonzero(inverse == k)
-        alpha = float(a)
-        out[rows] = np.interp(mu[rows], _ALBEDO_MU, _albedo_curve(alpha * alpha, float(f)))
-    return out
 
 
 @_op("bsdf_diffuse", 1)
@@ -961,10 +946,32 @@ def _bsdf_diffuse(ctx, args, p):
 
 @_op("bsdf_glossy", 1)
 def _bsdf_glossy(ctx, args, p):
-    """args colour, roughness, normal (Glossy / Metallic BSDF)."""
-    b = Bundle.zeros(ctx.n)
-    b.add_glossy(np.clip(_v(args[0], ctx.n), 0, None), np.clip(_f(args[1], ctx.n), 0, 1),
-                 _normal_arg(ctx, args[2]))
+    """args colour K, roughness, normal[, edge tint] (Glossy / Metallic
+    BSDF): a GGX lobe of alpha = roughness^2. Glossy: constant Fresnel, A =
+    K (Cycles' bsdf_microfacet_setup_fresnel_constant, F_ss = K); params
+    "schlick" (Metallic BSDF, F82): the F82-tint Fresnel of F0 = K and the
+    edge tint (the Principled metal's). Params "multiscatter" (default True,
+    Blender's Multiscatter GGX): the lobe times its multiscatter weight."""
+    n = ctx.n
+    k = np.clip(_v(args[0], n), 0, None)
+    rough = np.clip(_f(args[1], n), 0, 1)
+    normal = _normal_arg(ctx, args[2])
+    schlick = bool(p.get("schlick", False))
+    if schlick:
+        k = np.minimum(k, 1)
+    b = Bundle.zeros(n)
+    w = np.ones((n, 3))
+    zero = np.zeros((n, 3), np.float32)
+    e82 = zero
+    fss = k
+    if schlick:
+        tint = np.clip(_v(args[3], n), 0, 1) if len(args) > 3 and args[3] is not None else np.ones((n, 3))
+        e82 = microfacet.f82_tint_b(k, tint)
+        fss = np.clip(k + (1 - k) / 21 - e82 / 126, 0, 1)
+    if p.get("multiscatter", True):
+        mu = np.clip(np.abs(np.einsum("ij,ij->i", normal, ctx.incoming)), 0, 1)
+        w = microfacet.multiscatter_weight(rough, mu, fss)
+    b.add_ggx(w * k, w * (1 - k) if schlick else zero, zero, rough, np.full(n, 1.5), normal, w * e82)
     return b,
 
 

@@ -142,6 +142,13 @@ class ShadingPoints:
                shadowing term (``bump_shadowing``). None: no point is mapped.
     object     (P,) int32 or None: the object of each point (Scene.tri_object),
                for light linking (lightsets.py); None: every light lights it.
+    ggx        (P,14) or None: GGX lobes (microfacet.py), columns [a2, eta,
+               A (3), B (3), C (3), E (3)]; a row with a2 > 0 is a GGX lobe
+               of Fresnel factor F(c) = A + B (1-c)^5 + C F_d(c, eta) - E c
+               (1-c)^6 (the multiscatter weight folded in; E >= 0), and its
+               ``specular`` is the bound of F, A+ + B+ + C+ (the glossy flag, blocks' bounds and
+               path weights read it) and its ``exponent`` is not used. None:
+               every glossy lobe is Phong.
 
     Derived arrays are computed lazily and cached: ``mirror`` (P,3), the
     mirror direction r = 2 dot(n, wo) n - wo; ``frame_normal`` and
@@ -159,6 +166,7 @@ class ShadingPoints:
     exponent: np.ndarray
     smooth_normal: np.ndarray | None = None
     object: np.ndarray | None = None
+    ggx: np.ndarray | None = None
     _mirror: np.ndarray | None = dataclasses.field(default=None, repr=False, compare=False)
     _frame_n: np.ndarray | None = dataclasses.field(default=None, repr=False, compare=False)
     _frame_r: np.ndarray | None = dataclasses.field(default=None, repr=False, compare=False)
@@ -173,6 +181,40 @@ class ShadingPoints:
             setattr(self, name, np.ascontiguousarray(getattr(self, name), dtype=np.float32))
         if self.smooth_normal is not None:
             self.smooth_normal = np.ascontiguousarray(self.smooth_normal, dtype=np.float32)
+        if self.ggx is not None:
+            self.ggx = np.ascontiguousarray(self.ggx, dtype=np.float32)
+            if not (self.ggx[:, 0] > 0).any():
+                self.ggx = None
+
+    @property
+    def ggx_lobe(self) -> np.ndarray | None:
+        """(P,) bool: the point's glossy lobe is GGX (None: no GGX point)."""
+        if self.ggx is None:
+            return None
+        m = getattr(self, "_ggx_lobe", None)
+        if m is None or m.shape[0] != self.normal.shape[0]:
+            m = (self.ggx[:, 0] > 0) & self.glossy
+            self._ggx_lobe = m
+        return m
+
+    @property
+    def phong(self) -> np.ndarray:
+        """(P,) bool: the point has a glossy Phong lobe."""
+        g = self.ggx_lobe
+        return self.glossy if g is None else self.glossy & ~g
+
+    def scaled(self, weight: np.ndarray) -> "ShadingPoints":
+        """The points with rho_d, rho_s and the GGX Fresnel coefficients
+        multiplied by weight (P,3) (a specular path's throughput)."""
+        w = np.asarray(weight, np.float32)
+        ggx = None
+        if self.ggx is not None:
+            ggx = self.ggx.copy()
+            for k in (2, 5, 8, 11):
+                ggx[:, k:k + 3] *= w
+        return ShadingPoints(self.position, self.normal, self.geo_normal, self.wo, self.diffuse * w,
+                             self.specular * w, self.exponent, smooth_normal=self.smooth_normal, object=self.object,
+                             ggx=ggx)
 
     @property
     def mapped(self) -> np.ndarray | None:
@@ -226,7 +268,8 @@ class ShadingPoints:
         boolean mask) as a new ShadingPoints; cached derived arrays follow."""
         out = ShadingPoints(*(getattr(self, name)[idx] for name in self._ARRAYS),
                             smooth_normal=None if self.smooth_normal is None else self.smooth_normal[idx],
-                            object=None if self.object is None else self.object[idx])
+                            object=None if self.object is None else self.object[idx],
+                            ggx=None if self.ggx is None else self.ggx[idx])
         if self._mirror is not None:
             out._mirror = self._mirror[idx]
         if self._frame_n is not None:
@@ -310,15 +353,54 @@ def widened_exponent(n: np.ndarray, solid_angle: np.ndarray) -> np.ndarray:
     return (n / (1 + n * (np.asarray(solid_angle, np.float32) * k))).astype(np.float32)
 
 
+def widened_a2(a2: np.ndarray, solid_angle: np.ndarray) -> np.ndarray:
+    """GGX a2 of a lobe lit by a directional light standing for a solid
+    angle Omega (widened_exponent's rule for GGX). The reflected lobe's peak
+    density is 1 / (4 pi a2) (D(n) = 1 / (pi a2), dw_i = 4 (wo.h) dw_h), so
+    it spans about 4 pi a2; widened by WIDEN_SAMPLES Omega:
+
+        a2' = a2 + WIDEN_SAMPLES Omega / (4 pi)
+
+    (R,) float32."""
+    k = np.float32(WIDEN_SAMPLES / (4 * np.pi))
+    return (np.asarray(a2, np.float32) + np.asarray(solid_angle, np.float32) * k).astype(np.float32)
+
+
 def material_term(points: ShadingPoints, point_idx, wi: np.ndarray, diffuse_only: bool = False,
-                  exponent: np.ndarray | None = None) -> np.ndarray:
+                  exponent: np.ndarray | None = None, ggx_a2: np.ndarray | None = None) -> np.ndarray:
     """M = f(wi, wo) * max(0, dot(n, wi)) for R pairs -> (R,3) float32.
 
     point_idx (R,) int index into points (None: the R points themselves);
     wi (R,3) unit direction towards the light. diffuse_only: f = rho_d / pi
     (how VPLs light a surface, eval_mg). exponent (R,): the pairs' Phong
-    exponents instead of the points' (widened lobes, eval_mg).
+    exponents instead of the points' (widened lobes, eval_mg); ggx_a2 (R,)
+    likewise the pairs' GGX a2.
     """
+    m = _material_term_diffuse_phong(points, point_idx, wi, diffuse_only, exponent)
+    ggx = points.ggx_lobe
+    if ggx is None or diffuse_only:
+        return m
+    gsel = take(ggx, point_idx)
+    if not gsel.any():
+        return m
+    g = np.flatnonzero(gsel)
+    rows = g if point_idx is None else np.take(point_idx, g)
+    wig = np.take(wi, g, axis=0)
+    n = np.take(points.normal, rows, axis=0)
+    cos_i = np.maximum(_dot(n, wig), 0)
+    spec = ggx_mg(np.take(ggx_table(points), rows, axis=0), n, np.take(points.wo, rows, axis=0),
+                  np.ascontiguousarray(wig[:, 0]), np.ascontiguousarray(wig[:, 1]),
+                  np.ascontiguousarray(wig[:, 2]), cos_i,
+                  None if ggx_a2 is None else np.take(ggx_a2, g))
+    _, valid = _bump_terms(points, rows, wig)
+    if valid is not None:
+        scale_rows(spec, valid)
+    m[g] += spec
+    return m
+
+
+def _material_term_diffuse_phong(points, point_idx, wi, diffuse_only, exponent):
+    """material_term's diffuse and Phong lobes."""
     # receiver cosine max(0, dot(n_s, wi))
     cos_i = _dot(take(points.normal, point_idx), wi)
     np.maximum(cos_i, 0, out=cos_i)
@@ -327,7 +409,7 @@ def material_term(points: ShadingPoints, point_idx, wi: np.ndarray, diffuse_only
     gb, valid = _bump_terms(points, point_idx, wi)
     if gb is not None:
         m *= gb[:, None]
-    glossy = take(points.glossy, point_idx)
+    glossy = take(points.phong, point_idx)
     if glossy.any() and not diffuse_only:
         # normalised Phong lobe rho_s (n+2)/(2 pi) max(0, dot(r, wi))^n; the
         # cosine is clamped to [0, 1] so float rounding of two unit vectors
@@ -352,6 +434,84 @@ def material_term(points: ShadingPoints, point_idx, wi: np.ndarray, diffuse_only
             lobe *= valid if isinstance(g, slice) else np.take(valid, g)
         m[g] += scale_rows(spec, lobe)
     return scale_rows(m, cos_i)
+
+
+# GGX lobes whose view cosine n.wo is below this reflect nothing (Cycles
+# requires n.wo > 0; M's 1 / (4 n.wo) is not bounded at 0).
+GGX_MIN_COS_O = np.float32(1e-4)
+
+
+def ggx_table(points: "ShadingPoints") -> np.ndarray:
+    """(P,24) float32 per point, cached on the batch: [a2, eta, A (3), B (3),
+    C (3), E (3), n.wo, Lambda(wo), K = 1 / (4 n.wo (1 + Lambda(wo))), wo (3),
+    n (3), 0] of
+    its GGX lobe (microfacet.py; zeros where the lobe is not GGX, K = 0
+    where n.wo < GGX_MIN_COS_O). eval_mg and the bounds read the same
+    per-point values."""
+    cached = getattr(points, "_ggx_t", None)
+    if cached is not None and cached.shape[0] == points.normal.shape[0]:
+        return cached
+    n = points.normal.shape[0]
+    t = np.zeros((n, 24), np.float32)
+    rows = np.flatnonzero(points.ggx_lobe)
+    if rows.size:
+        g = points.ggx[rows]
+        t[rows, 0:14] = g
+        cos_o = _dot(points.normal[rows], points.wo[rows])
+        lam = (0.5 * (np.sqrt(1 + g[:, 0].astype(np.float64)
+                              * np.maximum(1 / np.maximum(cos_o.astype(np.float64) ** 2, 1e-30) - 1, 0)) - 1))
+        t[rows, 14] = cos_o
+        t[rows, 15] = lam
+        ok = cos_o >= GGX_MIN_COS_O
+        t[rows, 16] = np.where(ok, 0.25 / (np.maximum(cos_o, GGX_MIN_COS_O) * (1 + lam)), 0)
+        t[rows, 17:20] = points.wo[rows]
+        t[rows, 20:23] = points.normal[rows]
+    points._ggx_t = t
+    return t
+
+
+def ggx_mg(t: np.ndarray, n: np.ndarray, wo: np.ndarray, wx, wy, wz, cos_i, a2=None) -> np.ndarray:
+    """GGX material term (R,3) float32, the light's cosine included
+    (microfacet.py): M = F(wi.h) D(h) G2 / (4 n.wo) for R pairs, t (R,16)
+    their points' ggx_table rows, n, wo (R,3) (views of t's columns will
+    do), (wx, wy, wz) the unit
+    directions to the lights, cos_i (R,) = n.wi (0 where <= 0), a2 (R,)
+    the pairs' a2 instead of the points' (widened lobes).
+
+    With H = wi + wo (not normalised), cos^2 = (n.H)^2 / |H|^2 and sin^2 =
+    |n x H|^2 / |H|^2 (no cancellation near the peak), so
+        D = a2 |H|^4 / (pi (a2 (n.H)^2 + |n x H|^2)^2)."""
+    if a2 is None:
+        a2 = np.ascontiguousarray(t[:, 0])
+    hx = wx + wo[:, 0]
+    hy = wy + wo[:, 1]
+    hz = wz + wo[:, 2]
+    nx, ny, nz = n[:, 0], n[:, 1], n[:, 2]
+    nh = nx * hx + ny * hy + nz * hz
+    cx = ny * hz - nz * hy
+    cy = nz * hx - nx * hz
+    cz = nx * hy - ny * hx
+    s2 = cx * cx + cy * cy + cz * cz
+    hh = hx * hx + hy * hy + hz * hz
+    # den = a2 (n.H)^2 + |n x H|^2 = |H|^2 (a2 cos^2 + sin^2)
+    den = a2 * nh * nh + s2
+    lit = (cos_i > 0) & (den > 0) & (t[:, 16] > 0)
+    den = np.where(lit, den, ONE)
+    # D = a2 |H|^4 / (pi den^2)
+    d = a2 * hh * hh / (np.float32(np.pi) * den * den)
+    # Lambda(wi) = (sqrt(1 + a2 (1/cos_i^2 - 1)) - 1) / 2;  G2 = 1 / (1 + Lambda(wo) + Lambda(wi))
+    ci = np.where(lit, cos_i, ONE)
+    lam_i = np.float32(0.5) * (np.sqrt(1 + a2 * np.maximum(1 / (ci * ci) - 1, 0)) - 1)
+    g2 = 1 / (1 + t[:, 15] + lam_i)
+    # c = wi.h = wi.H / |H|
+    c = (wx * hx + wy * hy + wz * hz) / np.sqrt(np.where(lit, hh, ONE))
+    np.clip(c, 0, 1, out=c)
+    from .microfacet import fresnel
+    f = fresnel(c, t[:, 1], t[:, 2:5], t[:, 5:8], t[:, 8:11], t[:, 11:14])
+    # M = F D G2 / (4 n.wo)
+    scalar = d * g2 * np.float32(0.25) / np.maximum(t[:, 14], GGX_MIN_COS_O)
+    scalar *= lit
+    return scale_rows(f.astype(np.float32), scalar.astype(np.float32))
 
 
 def bump_table(points: "ShadingPoints") -> np.ndarray:
@@ -472,16 +632,18 @@ def _light_table(lights, names: tuple, width: int) -> np.ndarray:
 
 def _point_tables(points: ShadingPoints):
     """Per-point tables for eval_mg (cached on the batch): geo (P,8) float32
-    [position, shading normal, glossy flag, 0]; diffuse (P,4) rho_d / pi;
+    [position, shading normal, Phong flag, GGX flag]; diffuse (P,4) rho_d / pi;
     glossy (P,8) [mirror direction, exponent, rho_s, 0]."""
-    key = (points.position, points.normal, points.diffuse, points.specular, points.exponent)
+    key = (points.position, points.normal, points.diffuse, points.specular, points.exponent, points.ggx)
     cached = points._mg_tables
     if cached is None or any(a is not b for a, b in zip(cached[0], key)):
         n = points.position.shape[0]
         geo = np.zeros((n, 8), np.float32)
         geo[:, 0:3] = points.position
         geo[:, 3:6] = points.normal
-        geo[:, 6] = points.glossy
+        geo[:, 6] = points.phong
+        if points.ggx_lobe is not None:
+            geo[:, 7] = points.ggx_lobe
         diffuse = _rows4(points.diffuse * INV_PI)
         glossy = None
         if points.glossy.any():
@@ -668,6 +830,8 @@ def _eval_mg_block(points, point_idx, fl, light_idx, mg, wi, dist):
         np.multiply(dp[:, c], cos_i, out=mg[:, c])
     if glossy_t is not None:
         _glossy_lobe(mg, geo, glossy_t, point_idx, dp, cos_i, wx, wy, wz, diffuse_only, valid)
+        if points.ggx_lobe is not None:
+            _ggx_lobe(mg, geo, points, sl, point_idx, cos_i, wx, wy, wz, diffuse_only, valid)
     for c in range(3):
         mg[:, c] *= g
     wi[:, 0] = wx
@@ -708,6 +872,24 @@ def _glossy_lobe(mg, geo, glossy_t, point_idx, dp, cos_i, wx, wy, wz, diffuse_on
     mg[gl] = m[:, :3]
 
 
+def _ggx_lobe(mg, geo, points, sl, point_idx, cos_i, wx, wy, wz, diffuse_only, valid=None):
+    """mg rows of GGX points (not VPL rows) += the GGX material term."""
+    sel = geo[:, 7] != 0
+    if diffuse_only is not None:
+        sel &= ~diffuse_only
+    gl = np.flatnonzero(sel)
+    if not gl.size:
+        return
+    t = ggx_table(points)
+    rows = (gl + sl.start) if point_idx is None else np.take(point_idx, gl)
+    tr = np.take(t, rows, axis=0)
+    spec = ggx_mg(tr, tr[:, 20:23], tr[:, 17:20], np.take(wx, gl), np.take(wy, gl), np.take(wz, gl),
+                  np.take(cos_i, gl))
+    if valid is not None:
+        scale_rows(spec, np.take(valid, gl))
+    mg[gl] += spec
+
+
 def eval_mg(kind: str, points: ShadingPoints, point_idx, lights, light_idx):
     """Unshadowed M*G of light ``light_idx[k]`` at point ``point_idx[k]``.
 
@@ -727,11 +909,14 @@ def eval_mg(kind: str, points: ShadingPoints, point_idx, lights, light_idx):
         dist = np.full(wi.shape[0], np.inf, np.float32)
         omega = (lights.get("directional_solid_angle") if isinstance(lights, dict)
                  else getattr(lights, "directional_solid_angle", None))
-        exponent = None
+        exponent = ggx_a2 = None
         if omega is not None and points.glossy.any() and np.any(omega > 0):
             # lights standing for a cone of directions widen the lobe they light
-            exponent = widened_exponent(take(points.exponent, point_idx), take(omega, light_idx))
-        mg = material_term(points, point_idx, wi, exponent=exponent)
+            om = take(omega, light_idx)
+            exponent = widened_exponent(take(points.exponent, point_idx), om)
+            if points.ggx_lobe is not None:
+                ggx_a2 = widened_a2(take(points.ggx[:, 0], point_idx), om)
+        mg = material_term(points, point_idx, wi, exponent=exponent, ggx_a2=ggx_a2)
         return mg, wi, dist
     if kind not in ("omni", "oriented"):
         raise ValueError(f"eval_mg: unknown light kind {kind!r}")

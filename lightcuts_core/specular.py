@@ -198,10 +198,7 @@ def _reflect(d, n):
 
 def _scaled(points: ShadingPoints, weight: np.ndarray) -> ShadingPoints:
     """points with rho_d and rho_s multiplied by weight (P,3)."""
-    w = weight.astype(np.float32)
-    return ShadingPoints(points.position, points.normal, points.geo_normal, points.wo,
-                         points.diffuse * w, points.specular * w, points.exponent,
-                         smooth_normal=points.smooth_normal, object=points.object)
+    return points.scaled(weight)
 
 
 def _concat_points(parts: list) -> ShadingPoints:
@@ -217,8 +214,11 @@ def _concat_points(parts: list) -> ShadingPoints:
     obj = None
     if any(p.object is not None for p in parts):   # (-1: unknown, lit by every light)
         obj = np.concatenate([np.full(len(p), -1, np.int32) if p.object is None else p.object for p in parts])
+    ggx = None
+    if any(p.ggx is not None for p in parts):
+        ggx = np.concatenate([np.zeros((len(p), 14), np.float32) if p.ggx is None else p.ggx for p in parts])
     return ShadingPoints(*(np.concatenate([getattr(p, n) for p in parts]) for n in names), smooth_normal=smooth,
-                         object=obj)
+                         object=obj, ggx=ggx)
 
 
 def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface_points,

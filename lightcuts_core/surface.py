@@ -104,6 +104,7 @@ class SurfaceSample:
     transmission: np.ndarray
     ior: np.ndarray
     transmission_reflection: np.ndarray
+    ggx: np.ndarray | None = None   # (P,14) GGX lobes (shading.ShadingPoints.ggx); None: none
 
     def __len__(self) -> int:
         return int(self.alpha.shape[0])
@@ -113,13 +114,34 @@ class SurfaceSample:
 # point-sampled lights would show as dots in them (Walter et al. 2005 leave
 # such lobes to other methods). n = 2 / roughness^4 - 2: roughness <= ~0.14.
 MIRROR_EXPONENT = 5000.0
+# GGX lobes this smooth or smoother are delta mirrors (roughness <= 0.14,
+# a2 = roughness^4; the Phong threshold's roughness).
+MIRROR_ROUGHNESS = 0.1414
 
 
-def near_specular_to_mirror(sample: SurfaceSample, min_exponent: float = MIRROR_EXPONENT) -> SurfaceSample:
+def near_specular_to_mirror(sample: SurfaceSample, min_exponent: float = MIRROR_EXPONENT,
+                            direction: np.ndarray | None = None,
+                            mirror_roughness: float = MIRROR_ROUGHNESS) -> SurfaceSample:
     """Move Phong lobes of exponent >= min_exponent into the mirror weight
     (rho_s of a normalised Phong lobe is its albedo about the mirror
-    direction): the renderer continues them as reflection rays, and no light
-    shades them. Modifies and returns ``sample``."""
+    direction), and GGX lobes of roughness <= mirror_roughness (their
+    weight: the Fresnel factor F(mu_o) at the view, ``direction`` (P,3) the
+    incoming rays): the renderer continues them as reflection rays, and no
+    light shades them. Modifies and returns ``sample``."""
+    if sample.ggx is not None and direction is not None:
+        smooth = (sample.ggx[:, 0] > 0) & (sample.ggx[:, 0] <= np.float32(mirror_roughness) ** 4)
+        if smooth.any():
+            from .microfacet import fresnel
+            g = sample.ggx[smooth]
+            mu = np.abs(np.einsum("ij,ij->i", np.asarray(direction, np.float32)[smooth],
+                                  sample.normal[smooth])).astype(np.float32)
+            f = fresnel(np.clip(mu, 0, 1), g[:, 1], g[:, 2:5], g[:, 5:8], g[:, 8:11], g[:, 11:14])
+            sample.mirror = sample.mirror.copy()
+            sample.mirror[smooth] += f.astype(np.float32)
+            sample.specular = sample.specular.copy()
+            sample.specular[smooth] = 0
+            sample.ggx = sample.ggx.copy()
+            sample.ggx[smooth] = 0
     sharp = sample.exponent >= min_exponent
     if sharp.any():
         sample.mirror = sample.mirror + np.where(sharp[:, None], sample.specular, 0).astype(np.float32)
@@ -145,11 +167,11 @@ def evaluate_surface(scene, hit: SurfaceHit) -> SurfaceSample:
     )
     programs = _programs(scene)
     if not programs or len(hit) == 0:
-        return near_specular_to_mirror(sample)
+        return near_specular_to_mirror(sample, direction=hit.direction)
     has_program = np.array([p is not None for p in programs], bool)
     rows_all = np.flatnonzero(has_program[mat])
     if rows_all.size == 0:
-        return near_specular_to_mirror(sample)
+        return near_specular_to_mirror(sample, direction=hit.direction)
     sample.normal = np.array(hit.normal, np.float32, copy=True)
     # group the programmed points by material (materials of one batch,
     # _batches, count as one): one argsort, one split
@@ -167,7 +189,11 @@ def evaluate_surface(scene, hit: SurfaceHit) -> SurfaceSample:
         for name in ("diffuse", "specular", "exponent", "normal", "alpha", "emission", "transmission",
                      "transmission_reflection", "ior"):
             getattr(sample, name)[rows] = getattr(terms, name)
-    return near_specular_to_mirror(sample)
+        if terms.ggx is not None:
+            if sample.ggx is None:
+                sample.ggx = np.zeros((len(hit), 14), np.float32)
+            sample.ggx[rows] = terms.ggx
+    return near_specular_to_mirror(sample, direction=hit.direction)
 
 
 # Closure operations whose every argument goes through shader_nodes._f /
@@ -293,7 +319,9 @@ def uniform_shadow(scene) -> np.ndarray:
                 t = shader_nodes.evaluate_constant(program)
                 alpha = np.asarray(t.alpha, np.float32)
                 transmission = np.asarray(t.transmission, np.float32).reshape(1, 3)
-                if alpha[0] >= 1 or transmission.max() > 0 or float(t.exponent[0]) < MIRROR_EXPONENT:
+                sharp = float(t.exponent[0]) >= MIRROR_EXPONENT or (
+                    t.ggx is not None and 0 < float(t.ggx[0, 0]) <= np.float32(MIRROR_ROUGHNESS) ** 4)
+                if alpha[0] >= 1 or transmission.max() > 0 or not sharp:
                     value = float(_shadow_factor(alpha, transmission, np.zeros(1, np.float32),
                                                  np.zeros((1, 3), np.float32))[0])
             if len(_UNIFORM_SHADOW) >= 4096:

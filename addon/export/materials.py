@@ -128,9 +128,11 @@ def _info_from_terms(info: MaterialInfo, terms, row=None) -> None:
         a = np.asarray(a)
         return a.mean(axis=0) if row is None else a[row]
     info.diffuse = pick(terms.diffuse).astype(np.float32)
-    info.specular = pick(terms.specular).astype(np.float32)
+    # (GGX lobes, rendered per point: their Phong stand-in, shader_nodes.phong_fallback)
+    specular, exponent = shader_nodes.phong_fallback(terms)
+    info.specular = pick(specular).astype(np.float32)
     # the exponent of the mean roughness lobe: average the exponents' roughness
-    info.exponent = float(np.median(terms.exponent)) if row is None else float(terms.exponent[row])
+    info.exponent = float(np.median(exponent)) if row is None else float(exponent[row])
     info.alpha = float(pick(terms.alpha))
     info.emission = pick(terms.emission).astype(np.float32)
     info.transmission = pick(terms.transmission).astype(np.float32)

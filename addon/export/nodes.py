@@ -279,13 +279,27 @@ class ProgramBuilder:
         if aniso is not None and (aniso.is_linked or abs(aniso.default_value) > 1e-4):
             self.problems.append(f"'Anisotropy' of {node.name} is not supported (isotropic)")
         return self.emit("bsdf_glossy", [self.input(node, "Color", 'vector'), self.input(node, "Roughness", 'float'),
-                                         self._normal_in(node)])
+                                         self._normal_in(node)], self._distribution(node))
 
     _n_ShaderNodeBsdfGlossy = _n_ShaderNodeBsdfAnisotropic
 
+    def _distribution(self, node, **params):
+        """The GGX lobe's params: Blender's Multiscatter GGX (the default)
+        or single-scattering GGX; other distributions render as GGX (named)."""
+        dist = getattr(node, "distribution", "MULTI_GGX")
+        if dist not in ("MULTI_GGX", "GGX"):
+            self.problems.append(f"distribution '{dist}' of {node.name} is rendered as Multiscatter GGX")
+        return {"multiscatter": dist != "GGX", **params}
+
     def _n_ShaderNodeBsdfMetallic(self, node, sock, name, feeds):
+        fresnel = getattr(node, "fresnel_type", "F82")
+        if fresnel != "F82":
+            self.problems.append(f"Fresnel '{fresnel}' of {node.name} is not supported (rendered as F82 of its "
+                                 "Base Color and Edge Tint)")
         return self.emit("bsdf_glossy", [self.input(node, "Base Color", 'vector'),
-                                         self.input(node, "Roughness", 'float'), self._normal_in(node)])
+                                         self.input(node, "Roughness", 'float'), self._normal_in(node),
+                                         self.input(node, "Edge Tint", 'vector')],
+                         self._distribution(node, schlick=True))
 
     def _n_ShaderNodeEmission(self, node, sock, name, feeds):
         return self.emit("emission", [self.input(node, "Color", 'vector'), self.input(node, "Strength", 'float')])
@@ -623,6 +637,6 @@ def build_program(material, textures: TextureTable):
                                    sorted(builder.texture_ids))
     program.check()
     program.varying = surface in builder.varying or any(
-        op.kind in ("attribute", "geometry", "tex_image", "normal_map", "bump", "principled")
-        for op in builder.ops)  # the Principled BSDF's layering depends on the view
+        op.kind in ("attribute", "geometry", "tex_image", "normal_map", "bump", "principled", "bsdf_glossy")
+        for op in builder.ops)  # GGX lobes' multiscatter weight and layering depend on the view
     return program, builder.problems

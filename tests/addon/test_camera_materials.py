@@ -92,15 +92,20 @@ def test_principled_dielectric_mapping(addon):
                                       "Metallic": 0.0, "IOR": 1.5})
     info, warnings = convert_material(mat)
     assert warnings == []
-    # the diffuse base under the dielectric layer: 1 - E(mu), E its
-    # directional albedo (here head-on: a little below F0 = 0.04 at roughness 0.5)
-    from lightcuts_core.shader_nodes import dielectric_albedo
-    e = float(dielectric_albedo(np.array([1.0]), np.array([0.25]), np.array([0.04]))[0])
-    assert 0.03 < e < 0.04
+    # the diffuse base under the dielectric layer: 1 - A(mu), A its
+    # directional albedo as Cycles layers it (head-on: near F0 = 0.04 at
+    # roughness 0.5): E(mu) W mix(F0, 1, s(mu))
+    from lightcuts_core import microfacet as mf
+    r, m, eta = np.array([0.5]), np.array([1.0]), np.array([1.5])
+    fss = 0.04 + 0.96 * (mf.dielectric_fss(eta) - 0.04) / 0.96
+    w = float(mf.multiscatter_weight(r, m, fss[:, None])[0, 0])
+    e = float(mf.albedo_e(r, m)[0]) * w * (0.04 + 0.96 * float(mf.remap_s(r, m, eta)[0]))
+    assert 0.03 < e < 0.05
     np.testing.assert_allclose(info.diffuse, np.array([0.5, 0.2, 0.1]) * (1 - e), rtol=1e-5)
-    np.testing.assert_allclose(info.specular, [e] * 3, rtol=1e-3)  # E / A_phong(1)
+    np.testing.assert_allclose(info.specular, [0.04 * w] * 3, rtol=1e-4)  # the Phong stand-in F(1) W
     alpha = 0.25
-    assert info.exponent == pytest.approx(2 / alpha ** 2 - 2)
+    assert info.exponent == pytest.approx(2 / alpha ** 2 - 2, rel=1e-5)
+    assert info.program is not None   # rendered per point as a GGX lobe
 
 
 def test_principled_metal_mapping(addon):
@@ -109,7 +114,7 @@ def test_principled_metal_mapping(addon):
                                    "Metallic": 1.0})
     info, _ = convert_material(mat)
     np.testing.assert_allclose(info.diffuse, 0, atol=1e-7)
-    np.testing.assert_allclose(info.specular, [1.0, 0.8, 0.3], rtol=1e-5)
+    np.testing.assert_allclose(info.specular, [1.0, 0.8, 0.3], rtol=1e-4)
     assert info.exponent == 10000
 
 
@@ -133,7 +138,9 @@ def test_diffuse_bsdf_and_image_texture_average(addon):
     mat2.node_tree.links.new(tex.outputs["Color"], node.inputs["Base Color"])
     info2, warnings2 = convert_material(mat2)
     assert warnings2 == []
-    np.testing.assert_allclose(info2.diffuse / (1 - info2.specular[0]), [0.5, 0.0, 0.5], rtol=1e-4)
+    # the mean over the image, under the dielectric layer (one factor for all channels)
+    np.testing.assert_allclose(info2.diffuse / info2.diffuse[0] * 0.5, [0.5, 0.0, 0.5], rtol=1e-4, atol=1e-7)
+    assert 0.45 < info2.diffuse[0] < 0.5
 
 
 def test_emission_is_recorded(addon):

@@ -32,10 +32,18 @@ def _convert(mat):
     return convert_material(mat)
 
 
-def _albedo(roughness, f0, mu=1.0):
-    """The dielectric layer's directional albedo E(mu) (shader_nodes)."""
-    from lightcuts_core.shader_nodes import dielectric_albedo
-    return float(dielectric_albedo(np.array([mu]), np.array([roughness ** 2]), np.array([f0]))[0])
+def _layer(roughness, ior, mu=1.0):
+    """(albedo, W) of the Principled dielectric layer at view cosine mu
+    (Cycles: albedo E(mu) W mix(F0, 1, s(mu)), W the multiscatter weight;
+    lightcuts_core.microfacet's tables)."""
+    from lightcuts_core import microfacet as mf
+    r, m, eta = np.array([roughness]), np.array([mu]), np.array([ior])
+    f0 = mf.f0_from_ior(eta)
+    fss = f0 + (1 - f0) * np.clip((mf.dielectric_fss(eta) - f0) / (1 - f0), 0, 1)
+    w = float(mf.multiscatter_weight(r, m, fss[:, None])[0, 0])
+    s = float(mf.remap_s(r, m, eta)[0])
+    e = float(mf.albedo_e(r, m)[0])
+    return e * w * (f0[0] + (1 - f0[0]) * s), w
 
 
 def _principled(name, **inputs):
@@ -54,9 +62,10 @@ def test_principled_alpha_is_coverage_of_unchanged_terms(addon):
                                  "Emission Color": (1.0, 1.0, 1.0, 1.0), "Emission Strength": 2.0})
     info, warnings = _convert(mat)
     assert info.alpha == pytest.approx(0.3)
-    e = _albedo(0.5, 0.04)   # the specular layer's albedo seen head-on
+    e, w = _layer(0.5, 1.5)   # the specular layer's albedo seen head-on
+    assert 0.03 < e < 0.05
     np.testing.assert_allclose(info.diffuse, np.array([0.2, 0.6, 0.1]) * (1 - e), rtol=1e-5)
-    np.testing.assert_allclose(info.specular, e, rtol=1e-3)  # E / A_phong(1) (A = 1.0003)
+    np.testing.assert_allclose(info.specular, 0.04 * w, rtol=1e-4)  # the Phong stand-in: F(1) W
     np.testing.assert_allclose(info.emission, 2.0, rtol=1e-5)
     table = MaterialTable()
     table.index(mat)
@@ -80,10 +89,11 @@ def test_principled_transmission_is_a_dielectric_interface(addon):
     assert info.ior == pytest.approx(1.45)
     f0 = ((1.45 - 1) / (1.45 + 1)) ** 2
     rest = 0.8 * 0.25
-    e = _albedo(0.0, f0)      # smooth: the Fresnel reflectance head-on, F0
+    e, _ = _layer(0.0, 1.45)  # smooth: the Fresnel reflectance head-on, F0
     assert e == pytest.approx(f0, rel=1e-4)
     np.testing.assert_allclose(info.diffuse, rest * base * (1 - e), rtol=1e-4)
     np.testing.assert_allclose(info.specular, rest * e + 0.2 * base, rtol=1e-3)
+    assert info.program is not None and info.program.varying   # rendered per point (GGX)
     assert not any("roughness" in w for w in warnings), warnings
 
 
@@ -147,7 +157,10 @@ def test_mix_and_add_shader_weights(addon):
     info, warnings = _convert(mat)
     assert warnings == []
     np.testing.assert_allclose(info.diffuse, 0.6 * np.array([0.8, 0.4, 0.2]), rtol=1e-5)
-    np.testing.assert_allclose(info.specular, 0.4 * 0.5, rtol=1e-5)
+    from lightcuts_core import microfacet as mf
+    w = float(mf.multiscatter_weight(np.array([0.3]), np.array([1.0]), np.full((1, 3), 0.5))[0, 0])
+    assert 1 < w < 1.05
+    np.testing.assert_allclose(info.specular, 0.4 * 0.5 * w, rtol=1e-5)
     alpha = 0.3 ** 2
     assert info.exponent == pytest.approx(2 / alpha ** 2 - 2, rel=1e-4)
     np.testing.assert_allclose(info.emission, [3.0, 1.5, 0.0], rtol=1e-5)

@@ -11,7 +11,9 @@ luminance exceeds 1% of the mean:
 - mean relative luminance error <= 3% (1.5% for glossy_sky);
 - no spikes: no pixel brighter than Cycles' brightest by more than 10%;
 - glossy_sky, no blotches: the largest relative error of a 4x4 block's
-  summed luminance <= 5% (fails today for another reason: see the xfail).
+  summed luminance <= 5% (the Principled specular layer a GGX lobe as
+  Cycles shades it, lightcuts_core/microfacet.py: 13.45% as one Phong lobe,
+  the cube's top face 3-10% dark where GGX's tail reflects the sun).
 """
 
 import importlib
@@ -95,11 +97,6 @@ def test_specular_paths_match_cycles(kind, addon, tmp_path):
     assert y.max() <= SPIKE * yr.max(), (y.max(), yr.max())
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "not the blotches (those are measured smooth in tests/core/test_specular.py against a 16x denser "
-    "sky): the cube's top face is 12-17% darker than Cycles' everywhere on it (largest 4x4 block "
-    "17.8%), the Principled specular layer's mapping to one Phong lobe at ~55 degrees incidence "
-    "(addon/export/materials.py, the material work of issue 13)"))
 def test_glossy_cube_under_sky_has_no_block_errors(addon, tmp_path):
     ref = _reference("glossy_sky")
     img, _ = render_lightcuts("glossy_sky", tmp_path, addon)

@@ -212,9 +212,11 @@ def test_principled_terms_finite_at_every_roughness(roughness):
     for arr in (terms.diffuse, terms.specular, terms.exponent):
         assert np.all(np.isfinite(arr))
     assert np.all((terms.diffuse >= 0) & (terms.diffuse <= 0.8 + 1e-6))
-    assert np.all((terms.specular >= 0) & (terms.specular <= 1))
-    a = sn.phong_albedo(mu, np.full(7, 1.05))
-    assert np.all(np.isfinite(a)) and np.all(a > 0)
+    # a GGX lobe: rho_s is its Fresnel factor's bound (1 for a dielectric,
+    # times the multiscatter weight >= 1)
+    assert terms.ggx is not None and np.all(np.isfinite(terms.ggx))
+    assert np.all(terms.ggx[:, 0] > 0)
+    assert np.all((terms.specular >= 1 - 1e-6) & (terms.specular <= 1.6))
 
 
 def test_materials_alike_are_evaluated_in_one_batch(monkeypatch):
@@ -258,5 +260,5 @@ def test_materials_alike_are_evaluated_in_one_batch(monkeypatch):
     got = evaluate_surface(scene, hit)
     monkeypatch.setattr(surface, "_batches", lambda sc: (np.full(m, -1), []))
     want = evaluate_surface(dataclasses.replace(scene).validate(), hit)
-    for name in ("diffuse", "specular", "exponent", "normal", "alpha", "emission", "mirror"):
+    for name in ("diffuse", "specular", "exponent", "normal", "alpha", "emission", "mirror", "ggx"):
         np.testing.assert_array_equal(getattr(got, name), getattr(want, name), err_msg=name)

@@ -1,0 +1,261 @@
+"""The GGX (Trowbridge-Reitz) microfacet lobe as Cycles shades its glossy
+closures (Principled BSDF specular and metallic layers, Glossy BSDF), and
+the per-point terms the renderer needs of it.
+
+Walter, Marschner, Li & Torrance 2007 ("Microfacet Models for Refraction
+through Rough Surfaces"), with Heitz 2014's height-correlated Smith
+masking-shadowing; the multiple-scattering energy of Kulla & Conty 2017
+("Revisiting Physically Based Shading at Imageworks"). For a shading point
+of normal n, view wo and a light in direction wi (alpha = roughness^2,
+a2 = alpha^2, h = (wi + wo) / |wi + wo|):
+
+    D(h)        = a2 / (pi (a2 cos^2 + sin^2)^2)          cos = n.h
+    Lambda(w)   = (sqrt(1 + a2 tan^2(n, w)) - 1) / 2
+    G2          = 1 / (1 + Lambda(wo) + Lambda(wi))
+    M           = W F(wi.h) D G2 / (4 n.wo)                (n.wi > 0, n.wo > 0)
+
+M is the material term with the light's cosine included (Cycles' eval of
+a microfacet closure). The Fresnel factor of a point is, per channel,
+
+    F(c) = A + B (1 - c)^5 + C F_d(c, eta) - E c (1 - c)^6
+
+with F_d the unpolarised dielectric Fresnel reflectance of relative index
+eta: a Principled dielectric layer (IOR eta, specular tint T, F0 = f0 T)
+is Cycles' generalised Schlick remap ``mix(f0 T, 1, (F_d - f0) / (1 -
+f0))``: C = (1 - f0 T) / (1 - f0), A = f0 T - C f0; a metal (F82-tint of
+Kutz et al. 2021, tint T82) is Schlick's ``mix(F0, 1, (1 - c)^5)`` minus
+E c (1-c)^6: A = F0, B = 1 - F0, E = f82_tint_b(F0, T82); a Glossy BSDF of
+colour K is A = K. The weight W (folded into A, B, C) is
+Cycles' multiscatter GGX compensation at the view,
+
+    W = 1 + F_ms (1 - E(mu_o)) / E(mu_o),   F_ms = F_ss E_avg / (1 - F_ss (1 - E_avg))
+
+with E the directional albedo of the lobe for F = 1, E_avg its cosine-
+weighted mean and F_ss the lobe's hemispherical mean Fresnel.
+
+The albedo tables (E, E_avg and the mean remap factor of the Principled
+dielectric layer) are integrated here by quadrature on Cycles' own grids
+(32 x 32 roughness x mu for E, 16^3 roughness x mu x z for the remap, z =
+sqrt((eta - 1) / (eta + 1))) and read with the same linear interpolation,
+so that the layer weights agree with Cycles' to the tables' precision.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+INV_PI = 1.0 / math.pi
+
+# A (P,) GGX lobe is rendered; rows of ShadingPoints.ggx (see shading.py)
+GGX_COLUMNS = 14  # a2, eta, A (3), B (3), C (3), E (3)
+
+
+def fresnel_dielectric(c, eta):
+    """Unpolarised Fresnel reflectance of a dielectric interface of relative
+    index eta > 0 at incidence cosine c (arrays; 1 at total internal
+    reflection): with g^2 = eta^2 - 1 + c^2,
+    F = 1/2 ((g - c)/(g + c))^2 (1 + ((c (g + c) - 1)/(c (g - c) + 1))^2)."""
+    c = np.abs(c)
+    g2 = eta * eta - 1 + c * c
+    g = np.sqrt(np.maximum(g2, 0))
+    a = (g - c) / np.maximum(g + c, 1e-30)
+    b = (c * (g + c) - 1) / np.maximum(c * (g - c) + 1, 1e-30)
+    return np.where(g2 > 0, 0.5 * a * a * (1 + b * b), 1.0)
+
+
+def f0_from_ior(eta):
+    """Normal-incidence reflectance ((eta - 1) / (eta + 1))^2."""
+    return ((eta - 1) / (eta + 1)) ** 2
+
+
+def ior_from_f0(f0):
+    """The IOR of normal reflectance f0 (f0 clamped to [0, 0.99], as Cycles)."""
+    s = np.sqrt(np.clip(f0, 0.0, 0.99))
+    return (1 + s) / (1 - s)
+
+
+def dielectric_fss(eta):
+    """Hemispherical mean of the dielectric Fresnel, int 2 c F_d(c) dc, by
+    Kulla & Conty's (2017) fit for eta >= 1 (Cycles' fresnel_dielectric_Fss)."""
+    return (eta - 1) / (4.08567 + 1.00071 * eta)
+
+
+def lambda_ggx(a2, cos):
+    """Smith's Lambda of GGX, (sqrt(1 + a2 (1/cos^2 - 1)) - 1) / 2."""
+    t2 = np.maximum(1.0 / np.maximum(cos * cos, 1e-30) - 1.0, 0.0)
+    return 0.5 * (np.sqrt(1.0 + a2 * t2) - 1.0)
+
+
+# ---------------------------------------------------------------------------
+# albedo tables by quadrature
+# ---------------------------------------------------------------------------
+# quadrature: GGX-distributed half vectors (xi), azimuth (phi, half circle);
+# against 192 x 48: E within 0.005 (0.4 s for the 32 x 32 table)
+_NXI, _NPHI = 128, 16
+
+
+def _half_vectors(alpha2):
+    """Quadrature over half vectors h distributed as D(h) cos(theta_h): for
+    each alpha2 (K,) the (K, NXI, NPHI) cos/sin of theta_h and cos/sin of
+    phi (tan^2 theta_h = a2 xi / (1 - xi), xi at midpoints)."""
+    xi = (np.arange(_NXI) + 0.5) / _NXI
+    t2 = alpha2[:, None] * xi[None, :] / (1 - xi[None, :])
+    ch = 1 / np.sqrt(1 + t2)
+    sh = np.sqrt(t2) * ch
+    phi = (np.arange(_NPHI) + 0.5) * (math.pi / _NPHI)   # symmetric about the view plane
+    return ch[:, :, None], sh[:, :, None], np.cos(phi)[None, None, :]
+
+
+def _lobe_samples(rough, mu):
+    """For pairs (rough, mu) (K,): the quadrature's (K, NXI, NPHI) arrays
+    c_vh = wo.h, cos_i = n.wi, and the VNDF weight G1(wo) (wo.h) / (mu cos_h)
+    of each half vector (wo = (sqrt(1 - mu^2), 0, mu), wi = 2 (wo.h) h - wo)."""
+    a2 = np.maximum(np.asarray(rough, np.float64) ** 4, 1e-12)
+    mu = np.maximum(np.asarray(mu, np.float64), 1e-4)
+    ch, sh, cp = _half_vectors(a2)
+    so = np.sqrt(1 - mu * mu)[:, None, None]
+    m = mu[:, None, None]
+    c_vh = so * sh * cp + m * ch
+    cos_i = 2 * c_vh * ch - m
+    lam_o = lambda_ggx(a2[:, None, None], m)
+    vndf = np.maximum(c_vh, 0) / (m * ch) / (1 + lam_o)
+    return a2[:, None, None], m, c_vh, cos_i, vndf, lam_o
+
+
+def _albedo(rough, mu):
+    """E(rough, mu): directional albedo of single-scattering GGX with F = 1,
+    int D G2 / (4 mu) dw_i = E_h[G2 (wo.h) / (mu cos_h)] over D cos_h."""
+    a2, m, c_vh, cos_i, vndf, lam_o = _lobe_samples(rough, mu)
+    ok = (cos_i > 0) & (c_vh > 0)
+    lam_i = lambda_ggx(a2, np.where(ok, cos_i, 1.0))
+    g2_over_g1 = (1 + lam_o) / (1 + lam_o + lam_i)
+    e = np.where(ok, vndf * g2_over_g1, 0.0).mean(axis=(1, 2))
+    return np.clip(e, 0, 1)
+
+
+def _remap_s(rough, mu, eta):
+    """Cycles' ggx_gen_schlick_ior_s: the mean over visible normals (of the
+    view, wi above the horizon) of s = (F_d(wo.h, eta) - F0) / (1 - F0)."""
+    a2, m, c_vh, cos_i, vndf, _ = _lobe_samples(rough, mu)
+    eta = np.asarray(eta, np.float64)[:, None, None]
+    f0 = f0_from_ior(eta)
+    s = np.clip((fresnel_dielectric(np.clip(c_vh, 0, 1), eta) - f0) / (1 - f0), 0, 1)
+    ok = (cos_i > 0) & (c_vh > 0)
+    return np.clip(np.where(ok, vndf * s, 0.0).mean(axis=(1, 2)), 0, 1)
+
+
+_E_TABLE = None         # (32 mu, 32 rough)
+_EAVG_TABLE = None      # (32 rough,)
+_S_TABLES: dict = {}    # z index -> (16 mu, 16 rough)
+
+
+def _grid(n):
+    return np.clip(np.arange(n) / (n - 1), 1e-4, 1.0)
+
+
+def _e_tables():
+    global _E_TABLE, _EAVG_TABLE
+    if _E_TABLE is None:
+        r = _grid(32)
+        rr, mm = np.meshgrid(r, r)                     # rows: mu, columns: rough
+        _E_TABLE = _albedo(rr.ravel(), mm.ravel()).reshape(32, 32)
+        # E_avg = int 2 mu E(mu) dmu (trapezoids over the table's mu)
+        mu = np.arange(32) / 31
+        f = 2 * mu[:, None] * _E_TABLE
+        _EAVG_TABLE = np.clip(0.5 * (f[1:] + f[:-1]).sum(axis=0) / 31, 0, 1)
+    return _E_TABLE, _EAVG_TABLE
+
+
+def _lerp_index(x, n):
+    """Cycles' lookup_table_read: x in [0, 1] on n samples -> (i0, i1, t)."""
+    f = np.clip(np.asarray(x, np.float64), 0, 1) * (n - 1)
+    i0 = np.minimum(np.floor(f).astype(np.int64), n - 1)
+    i1 = np.minimum(i0 + 1, n - 1)
+    return i0, i1, f - i0
+
+
+def _read_2d(table, x, y):
+    """Bilinear read of table (ny, nx) at x (columns), y (rows) in [0, 1]."""
+    ny, nx = table.shape
+    x0, x1, tx = _lerp_index(x, nx)
+    y0, y1, ty = _lerp_index(y, ny)
+    a = table[y0, x0] * (1 - tx) + table[y0, x1] * tx
+    b = table[y1, x0] * (1 - tx) + table[y1, x1] * tx
+    return a * (1 - ty) + b * ty
+
+
+def albedo_e(rough, mu):
+    """(P,) E(rough, mu) of the ggx_E table (roughness, not alpha)."""
+    return _read_2d(_e_tables()[0], rough, mu)
+
+
+def albedo_e_avg(rough):
+    """(P,) E_avg(rough) of the ggx_Eavg table."""
+    table = _e_tables()[1]
+    i0, i1, t = _lerp_index(rough, table.shape[0])
+    return table[i0] * (1 - t) + table[i1] * t
+
+
+def _s_slice(k):
+    tab = _S_TABLES.get(k)
+    if tab is None:
+        z = min(max(k / 15, 1e-4), 0.99)
+        eta = float(ior_from_f0(z ** 4))            # Cycles' ior_parametrization: F0 = z^4
+        r = _grid(16)
+        rr, mm = np.meshgrid(r, r)
+        tab = _remap_s(rr.ravel(), mm.ravel(), np.full(rr.size, eta)).reshape(16, 16)
+        _S_TABLES[k] = tab
+    return tab
+
+
+def remap_s(rough, mu, eta):
+    """(P,) the Principled dielectric layer's mean remap factor s (Cycles'
+    ggx_gen_schlick_ior_s, read trilinearly at z = sqrt(|eta - 1| / (eta +
+    1))). The distinct z cells are few per material."""
+    rough = np.asarray(rough, np.float64)
+    mu = np.asarray(mu, np.float64)
+    z = np.sqrt(np.abs((np.asarray(eta, np.float64) - 1) / (np.asarray(eta, np.float64) + 1)))
+    z0, z1, tz = _lerp_index(z, 16)
+    out = np.zeros(rough.shape, np.float64)
+    for k in np.unique(np.concatenate([z0, z1])):
+        w = np.where(z0 == k, 1 - tz, 0.0) + np.where(z1 == k, tz, 0.0)
+        rows = np.flatnonzero(w > 0)
+        if rows.size:
+            out[rows] += w[rows] * _read_2d(_s_slice(int(k)), rough[rows], mu[rows])
+    return out
+
+
+def multiscatter_weight(rough, mu, fss):
+    """(P,3) Cycles' multiscatter GGX weight W = 1 + F_ms (1 - E) / E at the
+    view (rough (P,), mu (P,), fss (P,3) the lobe's mean Fresnel)."""
+    e = np.maximum(albedo_e(rough, mu), 1e-4)[:, None]
+    e_avg = albedo_e_avg(rough)[:, None]
+    fss = np.asarray(fss, np.float64)
+    fms = fss * e_avg / np.maximum(1 - fss * (1 - e_avg), 1e-6)
+    return 1 + fms * (1 - e) / e
+
+
+def fresnel(c, eta, a, b, cc, e=None):
+    """(R,3) F(c) = A + B (1 - c)^5 + C F_d(c, eta) - E c (1 - c)^6, clamped
+    to >= 0 (c (R,), eta (R,), a, b, cc, e (R,3))."""
+    s = 1 - c
+    s5 = s * s
+    s5 *= s5
+    s5 *= s
+    fd = np.clip(fresnel_dielectric(c, eta), 0, 1).astype(np.float32)
+    out = a + b * s5[:, None]
+    out += cc * fd[:, None]
+    if e is not None:
+        out -= e * (c * s5 * s)[:, None]
+    return np.maximum(out, 0, out=out)
+
+
+def f82_tint_b(f0, tint):
+    """(P,3) B of the F82-tint model (Kutz et al. 2021): the Schlick
+    Fresnel at cos = 1/7 times the tint, F(1/7) = Schlick(1/7) T:
+    B = Schlick(1/7) (7 / (f^6)) (1 - T), f = 6/7."""
+    f = 6.0 / 7.0
+    f5 = f ** 5
+    return (f0 + (1 - f0) * f5) * (7.0 / (f5 * f)) * (1 - tint)

@@ -1,0 +1,248 @@
+"""The GGX lobe (lightcuts_core/microfacet.py, shading.ggx_mg) and its bounds.
+
+- ggx_mg equals an independent float64 evaluation of the microfacet BRDF
+  (Walter et al. 2007, height-correlated Smith G2) of Cycles' convention;
+- the multiscatter weight makes a white lobe conserve energy (a furnace);
+- the bounds (bounds.upper_bound_mg / error_bound and the block bounds) are
+  >= the exact M*G of every light of a node, over many random GGX points
+  (dielectric, metal and constant Fresnel, roughness 0.14..1, grazing
+  views), boxes and directions, widened sky lobes included;
+- Lightcuts at error 0 equals the exact reference on a room of GGX
+  materials (per-pixel and block cuts).
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from lightcuts_core import microfacet, shader_nodes as sn, testscenes
+from lightcuts_core.bounds import NodeTable, error_bound, upper_bound_mg
+from lightcuts_core.render import Renderer, RenderSettings
+from lightcuts_core.shading import LUMINANCE, ShadingPoints, eval_mg, ggx_mg, ggx_table
+from cut_bounds import assert_within_cut_bound
+from test_bounds import K, directions_in_cones, lights_in_boxes, random_boxes, random_cones, unit
+
+P = 12000
+
+
+def ggx_points(rng, p, far=False):
+    """Random shading points, 3/4 of them with a GGX lobe."""
+    n = unit(rng, p)
+    wo = unit(rng, p)
+    wo *= np.where(np.sum(wo * n, 1) < 0, -1, 1)[:, None]
+    k = p // 20
+    wo[:k] = n[:k]                                     # head-on
+    t = np.cross(n[k:2 * k], unit(rng, k))
+    t /= np.linalg.norm(t, axis=1, keepdims=True)
+    wo[k:2 * k] = t + n[k:2 * k] * rng.uniform(1e-3, 0.05, (k, 1))   # grazing
+    wo /= np.linalg.norm(wo, axis=1, keepdims=True)
+    kind = rng.integers(0, 4, p)                       # 0 diffuse only, 1 dielectric, 2 metal, 3 constant
+    diffuse = rng.random((p, 3)) * (rng.random(p) < 0.7)[:, None]
+    rough = rng.uniform(0.14, 1.0, p)
+    rough[rng.random(p) < 0.1] = 0.1414
+    ggx = np.zeros((p, 14), np.float32)
+    ggx[:, 0] = np.where(kind > 0, rough ** 4, 0)
+    ggx[:, 1] = rng.uniform(1.1, 2.6, p)
+    w = rng.uniform(0.2, 1.5, (p, 3))
+    f0 = rng.random((p, 3))
+    ggx[kind == 1, 8:11] = w[kind == 1]
+    ggx[kind == 2, 2:5] = (w * f0)[kind == 2]
+    ggx[kind == 2, 5:8] = (w * (1 - f0))[kind == 2]
+    ggx[kind == 3, 2:5] = w[kind == 3]
+    # half the metals with an F82 tint below white (E > 0)
+    tinted = (kind == 2) & (rng.random(p) < 0.5)
+    ggx[tinted, 11:14] = (w * microfacet.f82_tint_b(f0, rng.random((p, 3))))[tinted]
+    specular = (np.maximum(ggx[:, 2:5], 0) + ggx[:, 5:8] + ggx[:, 8:11]).astype(np.float32)
+    position = rng.normal(size=(p, 3)) * 3
+    if far:
+        position += rng.choice([-1000, 1000], size=(p, 3)) * rng.random((p, 1))
+    return ShadingPoints(position, n, n, wo, diffuse, specular, np.zeros(p), ggx=ggx)
+
+
+def cycles_ggx(n, wo, wi, a2, eta, a, b, c, e):
+    """Independent float64 M (R,3): F D G2 / (4 n.wo), 0 unless n.wi, n.wo > 0."""
+    n, wo, wi = (np.asarray(x, np.float64) for x in (n, wo, wi))
+    h = wi + wo
+    h /= np.linalg.norm(h, axis=1, keepdims=True)
+    cos_h = np.sum(n * h, 1)
+    d = a2 / (math.pi * (1 + (a2 - 1) * cos_h ** 2) ** 2)
+    co, ci = np.sum(n * wo, 1), np.sum(n * wi, 1)
+
+    def lam(cos):
+        return 0.5 * (np.sqrt(1 + a2 * (1 / np.maximum(cos, 1e-300) ** 2 - 1)) - 1)
+
+    g2 = 1 / (1 + lam(co) + lam(ci))
+    cvh = np.clip(np.sum(wi * h, 1), 0, 1)
+    f = a + b * ((1 - cvh) ** 5)[:, None] + c * microfacet.fresnel_dielectric(cvh, eta)[:, None]
+    f = np.maximum(f - e * (cvh * (1 - cvh) ** 6)[:, None], 0)
+    m = f * (d * g2 / (4 * co))[:, None]
+    return np.where(((ci > 0) & (co > 1e-4))[:, None], m, 0)
+
+
+def test_ggx_matches_the_microfacet_brdf():
+    rng = np.random.default_rng(7)
+    pts = ggx_points(rng, 20000)
+    wi = unit(rng, 20000).astype(np.float32)
+    # half of them near the peak (the mirror direction)
+    near = rng.random(20000) < 0.5
+    r = pts.mirror + 0.05 * rng.normal(size=(20000, 3))
+    wi[near] = (r / np.linalg.norm(r, axis=1, keepdims=True))[near]
+    g = pts.ggx_lobe
+    t = ggx_table(pts)[g]
+    ci = np.maximum(np.sum(pts.normal[g] * wi[g], 1), 0).astype(np.float32)
+    got = ggx_mg(t, pts.normal[g], pts.wo[g], wi[g, 0].copy(), wi[g, 1].copy(), wi[g, 2].copy(), ci)
+    gg = pts.ggx[g].astype(np.float64)
+    want = cycles_ggx(pts.normal[g], pts.wo[g], wi[g], gg[:, 0], gg[:, 1], gg[:, 2:5], gg[:, 5:8], gg[:, 8:11], gg[:, 11:14])
+    scale = np.maximum(want, 1e-3 * want.max())
+    assert np.max(np.abs(got - want) / scale) < 2e-3
+    assert (want > 0).mean() > 0.3
+    # eval_mg of directional lights (material_term) agrees with ggx_mg plus the diffuse lobe
+    mg, _, _ = eval_mg("directional", pts, None, {"directional_direction": wi}, np.arange(20000))
+    diff = pts.diffuse / np.pi * np.maximum(np.sum(pts.normal * wi, 1), 0)[:, None]
+    np.testing.assert_allclose(mg[g], diff[g] + got, rtol=1e-5, atol=1e-7)
+
+
+@pytest.mark.parametrize("rough", [0.2, 0.5, 1.0])
+@pytest.mark.parametrize("mu", [0.2, 0.6, 1.0])
+def test_white_multiscatter_lobe_conserves_energy(rough, mu):
+    """A white Glossy BSDF (Fss = 1: W = 1 / E) reflects all the light it
+    receives under a uniform sky: int M dw_i = E W = 1 (to the tables'
+    interpolation)."""
+    prog = sn.Program([sn.Op("bsdf_glossy", 0, [[1.0, 1.0, 1.0], [rough], None])], 1, 0)
+    z = np.array([[0.0, 0.0, 1.0]], np.float32)
+    wo = np.array([[math.sqrt(1 - mu * mu), 0.0, mu]], np.float32)
+    terms = sn.evaluate(prog, sn.Context(1, z, z, z, wo, None, lambda name: None))
+    pts = ShadingPoints(np.zeros((1, 3)), z, z, wo, np.zeros((1, 3)), terms.specular, np.zeros(1), ggx=terms.ggx)
+    # quadrature over the hemisphere: cos-theta stratified, fine near the peak
+    nt, nphi = 1500, 720
+    ct = (np.arange(nt) + 0.5) / nt
+    phi = (np.arange(nphi) + 0.5) * 2 * math.pi / nphi
+    ct, phi = np.meshgrid(ct, phi)
+    st = np.sqrt(1 - ct ** 2)
+    wi = np.stack([st * np.cos(phi), st * np.sin(phi), ct], -1).reshape(-1, 3).astype(np.float32)
+    mg, _, _ = eval_mg("directional", pts, np.zeros(len(wi), int), {"directional_direction": wi},
+                       np.arange(len(wi)))
+    total = mg[:, 1].astype(np.float64).sum() * (2 * math.pi / (nt * nphi))
+    assert total == pytest.approx(1.0, abs=0.02)
+
+
+def test_albedo_tables():
+    mu = np.linspace(0.05, 1, 8)
+    np.testing.assert_allclose(microfacet.albedo_e(np.zeros(8), mu), 1, atol=2e-3)
+    e = microfacet.albedo_e(np.linspace(0, 1, 8), np.ones(8))
+    assert np.all(np.diff(e) <= 1e-6) and e[-1] < 0.5
+    # the remap's mean for a smooth lobe is the remap at the view
+    s = microfacet.remap_s(np.full(3, 1e-3), np.array([0.3, 0.6, 0.9]), np.full(3, 1.5))
+    f = microfacet.fresnel_dielectric(np.array([0.3, 0.6, 0.9]), 1.5)
+    np.testing.assert_allclose(s, (f - 0.04) / 0.96, atol=2e-3)
+
+
+def _check(kind, pts, bound, lights, k, intensity=None, table=None, nodes=None, **kw):
+    point_idx = np.repeat(np.arange(len(pts)), k)
+    mg, _, _ = eval_mg(kind, pts, point_idx, lights, np.arange(len(pts) * k))
+    b = np.repeat(bound, k, 0)
+    assert np.all(np.isfinite(mg)) and np.all(mg >= 0)
+    bad = mg > b
+    if bad.any():
+        i, c = np.argwhere(bad)[0]
+        pytest.fail(f"{kind}: {int(bad.sum())} violations; e.g. pair {i} channel {c}: "
+                    f"mg {mg[i, c]!r} > bound {b[i, c]!r}")
+    if table is not None:
+        err = error_bound(kind, pts, np.arange(len(pts)), table, nodes, **kw)
+        lum = (mg * np.repeat(intensity, k, 0)) @ LUMINANCE
+        assert np.all(lum <= np.repeat(err, k) * (1 + 1e-4) + 1e-30)
+    glossy = np.repeat(pts.ggx_lobe, k)
+    assert (mg[glossy].max(1) > 0).mean() > 0.1
+    return mg, b
+
+
+@pytest.mark.parametrize("round_", range(2))
+def test_ggx_omni_and_oriented_bounds_are_conservative(round_):
+    rng = np.random.default_rng(500 + round_)
+    pts = ggx_points(rng, P, far=round_ == 1)
+    bmin, bmax = random_boxes(rng, pts)
+    intensity = rng.random((P, 3)).astype(np.float32)
+    bound = upper_bound_mg("omni", pts, np.arange(P), bmin, bmax)
+    assert np.all(np.isfinite(bound)) and np.all(bound >= 0)
+    pos = lights_in_boxes(rng, bmin, bmax, K)
+    lights = dict(omni_position=pos, omni_spot_axis=np.zeros((P * K, 3), np.float32),
+                  omni_spot_cos_half=np.full(P * K, -2, np.float32), omni_spot_blend=np.zeros(P * K, np.float32))
+    _check("omni", pts, bound, lights, K, intensity, NodeTable(bmin, bmax, intensity), np.arange(P))
+    axis, half, cone_cos = random_cones(rng, P)
+    bound = upper_bound_mg("oriented", pts, np.arange(P), bmin, bmax, axis, cone_cos)
+    lights = dict(oriented_position=pos, oriented_normal=directions_in_cones(rng, axis, half, K))
+    _check("oriented", pts, bound, lights, K, intensity, NodeTable(bmin, bmax, intensity, axis, cone_cos),
+           np.arange(P))
+
+
+@pytest.mark.parametrize("widen", [0.0, 8 * (4 * math.pi / 4096) / (2 * math.pi)])
+def test_ggx_directional_bound_is_conservative(widen):
+    rng = np.random.default_rng(600)
+    pts = ggx_points(rng, P)
+    axis, half, _ = random_cones(rng, P)
+    narrow = rng.random(P) < 0.5
+    half[narrow] = rng.uniform(0, 0.05, int(narrow.sum()))
+    # a quarter of the cones around the mirror direction (the peak)
+    peak = rng.random(P) < 0.25
+    axis[peak] = pts.mirror[peak]
+    d = directions_in_cones(rng, axis, half, K)
+    box = d.reshape(P, K, 3)
+    bmin, bmax = box.min(1), box.max(1)
+    intensity = rng.random((P, 3)).astype(np.float32)
+    lights = dict(directional_direction=d)
+    if widen > 0:
+        # every light stands for a sky sample (the widened lobes, shading.widened_a2)
+        lights["directional_solid_angle"] = np.full(P * K, 4 * math.pi / 4096, np.float32)
+    bound = upper_bound_mg("directional", pts, np.arange(P), bmin, bmax, widen=widen)
+    _check("directional", pts, bound, lights, K, intensity, NodeTable(bmin, bmax, intensity), np.arange(P),
+           widen=widen)
+
+
+def _ggx_room(rough=0.3):
+    """The mixed-lights room with its materials as Principled BSDFs (a
+    dielectric of roughness ``rough``, a metal, a Glossy BSDF), per point."""
+    scene = testscenes.room_with_mixed_lights(n_omni=60, n_oriented=60, n_sun=8, n_sky=64, width=40, height=30)
+    m = scene.mat_diffuse.shape[0]
+    progs = []
+    for i in range(m):
+        base = [float(x) for x in scene.mat_diffuse[i]]
+        if i % 3 == 0:
+            ops = [sn.Op("principled", 0, [base, [0.0], [rough], [1.5], [1.0], None, [0.5], [1.0, 1.0, 1.0],
+                                           [0.0], [0.0, 0.0, 0.0], [0.0]])]
+        elif i % 3 == 1:
+            ops = [sn.Op("principled", 0, [base, [1.0], [0.5], [1.5], [1.0], None, [0.5], [1.0, 1.0, 1.0],
+                                           [0.0], [0.0, 0.0, 0.0], [0.0]])]
+        else:
+            ops = [sn.Op("bsdf_glossy", 0, [base, [0.25], None])]
+        progs.append(sn.Program(ops, 1, 0).to_json())
+    scene.mat_program = tuple(progs)
+    scene.validate()
+    return scene
+
+
+@pytest.mark.parametrize("block", [False, True])
+def test_error_zero_equals_reference_with_ggx(block):
+    scene = _ggx_room()
+    renderer = Renderer(scene)
+    try:
+        ref = renderer.render(RenderSettings(reference=True, processes=False))
+        exact = renderer.render(RenderSettings(error=0.0, max_cut=10 ** 7, block_cuts=block,
+                                               visibility_grid=False, processes=False))
+        cut = renderer.render(RenderSettings(error=0.02, block_cuts=block, visibility_grid=False,
+                                             processes=False))
+        small = renderer.render(RenderSettings(max_cut=12, block_cuts=block, visibility_grid=False,
+                                               processes=False))
+    finally:
+        renderer.close()
+    scale = ref.radiance.max()
+    assert scale > 0
+    np.testing.assert_allclose(exact.radiance, ref.radiance, rtol=1e-5, atol=1e-6 * scale)
+    assert exact.stats.shadow_rays <= ref.stats.shadow_rays
+    # every pixel within its cut's error bound (the block bounds included)
+    assert_within_cut_bound(cut, ref, f"ggx block={block}")
+    assert_within_cut_bound(small, ref, f"ggx max_cut 12 block={block}")
+    # at the default threshold the image stays close to the reference
+    y, yr = cut.radiance @ LUMINANCE, ref.radiance @ LUMINANCE
+    keep = yr > 0.01 * yr.mean()
+    assert np.mean(np.abs(y - yr)[keep] / yr[keep]) < 0.02
