@@ -78,6 +78,10 @@ class LightForest:
     # (K,) bool nodes of sets that light only some lobes (no lower bound;
     # lightsets.SET_NO_DIFFUSE / SET_NO_GLOSSY), None: none
     node_partial: np.ndarray | None = None
+    # (K,) bool nodes whose shadow rays are not those of every triangle
+    # (lightsets: no shadows, shadow linking, objects casting none): the
+    # visibility grid never culls them; None: none
+    node_uncullable: np.ndarray | None = None
     # Tables derived from the node arrays, each built on first use (the
     # arrays are never changed after build): see refine_tables,
     # bound_tables, intensity64.
@@ -149,6 +153,8 @@ class LightForest:
             cat["receives"] = rules.receives
             if rules.lobes is not None:
                 cat["node_partial"] = rules.lobes[cat["node_set"]] != 0
+            if not rules.plain_shadows:
+                cat["node_uncullable"] = rules.shadow_class[cat["node_set"]] != 0
         return cls(roots=np.asarray(roots, np.int32), n_lights=scene.n_lights,
                    build_seconds=time.perf_counter() - t0, omni_tree=omni_tree,
                    vpl_min_d2=vpl_min_d2, directional_widen=widen,

@@ -60,8 +60,10 @@ reference (reference.py) and both cut refinements follow them alike and
   relatively less exact there (a criterion per group would refine every
   dim group to its own 2%, at the cost of more nodes and shadow rays).
 
-The visibility grid (its sampled shadow rays see every surface) is off in
-scenes with shadow rules other than the plain one (``grid_limit``).
+The visibility grid (its sampled shadow rays see every surface) culls only
+the nodes of sets whose shadow rays every triangle blocks
+(``LightForest.node_uncullable``, visgrid._deepest_tested), and is off when
+there are none (``grid_limit``: e.g. an object that casts no shadow).
 """
 
 from __future__ import annotations
@@ -292,9 +294,9 @@ def grid_limit(scene) -> str | None:
     if has_transparency(scene):
         return "the scene has partly transparent surfaces (alpha < 1), which it does not see through"
     rules = LightSets.of(scene)
-    if rules is not None and not rules.plain_shadows:
-        return ("some lights cast no shadows, or some objects block no shadows or only some lights' "
-                "(shadow settings and shadow linking), which its shadow rays do not know")
+    if rules is not None and not np.any(rules.shadow_class[:-1] == 0):
+        return ("no light's shadows are blocked by every object (lights without shadows, objects that "
+                "cast none, shadow linking), and its shadow rays see every surface")
     return None
 
 

@@ -1008,12 +1008,17 @@ def _pick_cell_points(pos, nrm, v_pos, v_nrm, v_cell, poly_cell, lo, cell_size, 
 
 def _deepest_tested(forest, layout, tested_index):
     """(K,) int32: tested_index of each node's deepest tested ancestor-or-self,
-    top-down level by level."""
+    top-down level by level; -1 for the nodes whose shadow rays are not
+    blocked by every triangle (LightForest.node_uncullable, light sets:
+    the grid's rays see every surface), which are never invisible."""
     out = np.full(forest.rep.shape[0], -1, np.int32)
     for level in layout.levels:
         par = layout.parent[level]
         inherited = np.where(par >= 0, out[np.maximum(par, 0)], -1)
         out[level] = np.where(tested_index[level] >= 0, tested_index[level], inherited)
+    uncullable = getattr(forest, "node_uncullable", None)
+    if uncullable is not None:
+        out[uncullable] = -1
     return out
 
 

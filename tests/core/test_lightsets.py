@@ -291,3 +291,43 @@ def test_holdout_leaves_its_pixels_transparent_and_keeps_its_shadow(mode):
     # (block cuts: blocks that held lid pixels refine without them, within the error bound)
     rtol = 1e-6 if mode == "plain" else 0.03
     np.testing.assert_allclose(held.radiance[~lid], plain.radiance[~lid], rtol=rtol, atol=1e-7)
+
+
+def test_visibility_grid_never_culls_nodes_of_sets_with_their_own_shadows():
+    """partition_room (deep shadows: the grid marks many nodes invisible)
+    with its lights in 3 sets, set 1 without shadows and set 2 blocked by
+    the shell only: the grid (built, and loaded back from its cache) marks
+    nodes of set 0 only; a scene whose objects cast no shadow has no grid."""
+    import tempfile
+    from lightcuts_core.raytrace import Tracer
+    from lightcuts_core.visgrid import VisibilityGrid
+    scene = testscenes.partition_room(600, 32, 24)
+    t = scene.n_triangles
+    scene.tri_object = np.where(np.arange(t) < 12, 0, 1).astype(np.int32)   # the shell, the rest
+    scene.object_names = ("shell", "rest")
+    scene.object_pass_index = np.array([1, 2], np.int32)
+    scene.light_set_omni = (np.arange(scene.n_omni) % 3).astype(np.int32)
+    scene.light_set_flags = np.array([lightsets.SET_SHADOW, 0, lightsets.SET_SHADOW], np.int32)
+    scene.light_set_blockers = np.array([[1, 1], [1, 1], [1, 0]], bool)
+    scene.validate()
+    assert lightsets.grid_limit(scene) is None
+    forest = LightForest.build(scene)
+    tracer = Tracer(scene.tri_vertices)
+    with tempfile.TemporaryDirectory() as cache:
+        small = dict(max_cells=8, max_depth=4, points_per_cell=16, max_points_per_cell=32)
+        built = VisibilityGrid.load_or_build(scene, forest, tracer, cache_dir=cache, **small)
+        loaded = VisibilityGrid.load_or_build(scene, forest, tracer, cache_dir=cache, **small)
+    assert loaded.from_cache
+    cells = np.arange(built.cell_flat.size)
+    for grid in (built, loaded):
+        pc = np.repeat(cells, forest.rep.size)
+        pn = np.tile(np.arange(forest.rep.size), cells.size)
+        inv = grid.invisible(pc, pn)
+        assert inv[forest.node_set[pn] == 0].any()
+        assert not inv[forest.node_set[pn] != 0].any()
+    tracer.close()
+    scene.object_visibility = np.array([lightsets.OBJECT_CAMERA | lightsets.OBJECT_SHADOW,
+                                        lightsets.OBJECT_CAMERA], np.int32)
+    scene.light_set_flags = np.full(3, lightsets.SET_SHADOW, np.int32)
+    scene.light_set_blockers = None
+    assert "cast none" in lightsets.grid_limit(scene.validate())
