@@ -16,6 +16,8 @@ Kinds:
 - ``mirror``: a Glossy BSDF of roughness 0 (a perfect mirror) showing the boxes.
 - ``metal``: a Principled metal (metallic 1, roughness 0.05) reflecting an area light.
 - ``leaf``: a Principled card of Alpha 0.35 before the wall (its shadow transparent).
+- ``leaf_texture``: a Principled card whose Base Color and Alpha are an image
+  texture's (a leaf cut out of an RGBA PNG) before the wall.
 - ``screen``: an Emission screen seen directly and in a mirror.
 - ``glossy_sky``: a Principled cube of roughness 0.3 under a uniform world and a 5 deg sun
   (glossy bounces 0: the lobe sees the sky and the sun, not the lit floor).
@@ -24,6 +26,7 @@ Kinds:
 from __future__ import annotations
 
 import math
+import os
 
 import bpy
 from mathutils import Vector
@@ -31,7 +34,7 @@ from mathutils import Vector
 import matched_scenes as ms
 from tools.bench.cycles_reference import cycles_settings as _cycles_settings
 
-KINDS = ("glass_sphere", "glass_pane", "mirror", "metal", "leaf", "screen", "glossy_sky")
+KINDS = ("glass_sphere", "glass_pane", "mirror", "metal", "leaf", "screen", "glossy_sky", "leaf_texture")
 WIDTH, HEIGHT = 80, 60
 BOUNCES = dict(max_bounces=8, glossy_bounces=4, transmission_bounces=8, transparent_max_bounces=8)
 
@@ -56,6 +59,59 @@ def _material(name, kind, **inputs):
         socket.default_value = value
     nt.links.new(node.outputs[0], out.inputs["Surface"])
     return mat
+
+
+def leaf_image(name="Leaf", n=64):
+    """An n x n RGBA leaf: alpha 1 inside a pointed ellipse (less a few
+    holes), 0 outside; green with a lighter midrib inside, the same green
+    under alpha 0 (no colour to bleed at the cut). Saved as an 8-bit PNG and
+    loaded back packed (Cycles renders generated in-memory images black)."""
+    import tempfile
+
+    import numpy as np
+    u, v = np.meshgrid((np.arange(n) + 0.5) / n, (np.arange(n) + 0.5) / n)   # row 0 at the bottom
+    x, y = (u - 0.5) / 0.46, (v - 0.5) / 0.34
+    inside = x * x + (y / (1 - 0.55 * np.abs(x))) ** 2 <= 1
+    for cx, cy, r in ((0.3, 0.62, 0.05), (0.62, 0.38, 0.04), (0.72, 0.6, 0.035)):
+        inside &= (u - cx) ** 2 + (v - cy) ** 2 > r * r
+    px = np.zeros((n, n, 4), np.float32)
+    px[..., 0:3] = (0.2, 0.55, 0.12)
+    rib = inside & (np.abs(v - 0.5) < 0.025) & (np.abs(x) < 0.8)
+    px[rib, 0:3] = (0.55, 0.75, 0.3)
+    px[..., 3] = inside
+    tmp = bpy.data.images.new(name + "_tmp", n, n, alpha=True)
+    tmp.pixels.foreach_set(px.ravel())
+    path = os.path.join(tempfile.mkdtemp(prefix="lc-leaf-"), name + ".png")
+    tmp.filepath_raw = path
+    tmp.file_format = "PNG"
+    tmp.save()
+    bpy.data.images.remove(tmp)
+    image = bpy.data.images.load(path)
+    image.name = name
+    image.pack()
+    return image
+
+
+def _leaf_card(scene):
+    """A card whose Principled Base Color and Alpha are an image texture's
+    Color and Alpha (leaf_image), UV-mapped over the card, in front of the
+    lit wall (the ``leaf`` card's place)."""
+    mat = bpy.data.materials.new("LeafTexture")
+    nt = mat.node_tree
+    bsdf = next(nd for nd in nt.nodes if nd.bl_idname == "ShaderNodeBsdfPrincipled")
+    bsdf.inputs["Roughness"].default_value = 0.5
+    tex = nt.nodes.new("ShaderNodeTexImage")
+    tex.image = leaf_image()
+    tex.interpolation = "Linear"
+    nt.links.new(tex.outputs["Color"], bsdf.inputs["Base Color"])
+    nt.links.new(tex.outputs["Alpha"], bsdf.inputs["Alpha"])
+    ob = _quad(scene, "LeafCard", [(-1.0, 0.2, 0.4), (0.8, 0.6, 0.4), (0.8, 0.6, 1.9), (-1.0, 0.2, 1.9)], mat)
+    me = ob.data
+    uv = me.uv_layers.new(name="UVMap")
+    corner_uv = {0: (0.0, 0.0), 1: (1.0, 0.0), 2: (1.0, 1.0), 3: (0.0, 1.0)}
+    for loop in me.loops:
+        uv.data[loop.index].uv = corner_uv[loop.vertex_index]
+    return ob
 
 
 def _quad(scene, name, corners, material):
@@ -125,6 +181,8 @@ def build_scene(kind: str):
         t2 = t1.cross(n).normalized() * 0.9
         _quad(scene, "Mirror", [tuple(c - t1 - t2), tuple(c + t1 - t2), tuple(c + t1 + t2), tuple(c - t1 + t2)],
               mirror)
+    elif kind == "leaf_texture":
+        _leaf_card(scene)
     elif kind == "glossy_sky":
         cube = _material("Glossy", "ShaderNodeBsdfPrincipled", **{"Base Color": (0.5, 0.15, 0.1),
                                                                   "Roughness": 0.3})

@@ -1,7 +1,8 @@
 """Specular paths against converged Cycles renders (issue 13, items 4, 5, 7).
 
 The scenes of specular_scenes.py (glass sphere, glass pane, mirror, a
-roughness-0.05 metal reflecting an area light, an alpha card, an emissive
+roughness-0.05 metal reflecting an area light, an alpha card, a leaf cut out
+of an image texture's alpha, an emissive
 screen seen directly and in a mirror, a roughness-0.3 cube under a sky and a
 5 degree sun) rendered by the Lightcuts engine (pixel-centre sampling, spp 1,
 the scene's Light Paths limits) against tests/data/cycles_spec_<kind>.exr
