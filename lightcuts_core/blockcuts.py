@@ -40,12 +40,11 @@ import numpy as np
 
 from .bounds import BOUND_INFLATE, BOX_MARGIN, _cone_frames, emitter_cos_ub_framed, ggx_d_bound
 from . import cuts as _cuts
-from .cuts import CutResult, CutStats, error_bounds, gather_mgv, limit_to_budget
+from .cuts import (CutRefinement, CutResult, CutStats, cut_threshold, error_bounds, floored, gather_mgv,
+                   lazy_depth_next, lazy_thresholds, root_entries)
 from .lightforest import LightForest
 from .scene import LIGHT_KINDS
 from .shading import ggx_table, luminance
-from .shadow import shadow_offset
-from .timing import PhaseTimer
 
 INV_PI = np.float32(1 / np.pi)
 INV_2PI = np.float32(0.5 / np.pi)
@@ -533,191 +532,219 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
     min_cut_to_judge nodes, when its darkest point's estimate is below
     `coherence` times the block's mean. A block whose cut is full (max_cut)
     is done. Returns per-point results in the input order, with
-    CutResult.block_size (P,) (the side of the
-    block whose cut each point used). floor: luminance under which a
-    block's darkest estimate no longer lowers its threshold (error_floor.py):
+    CutResult.block_size (P,) (the side of the block whose cut each point
+    used). floor: luminance under which a block's darkest estimate no
+    longer lowers its threshold (error_floor.py):
     threshold = error * max(darkest estimate, floor)."""
-    timer = PhaseTimer()
-    n_points = points.position.shape[0]
-    if offset_scale is None:
-        offset_scale = shadow_offset(scene)
-    offset_scale = np.float32(offset_scale)
-    max_cut = max(int(max_cut), len(forest.roots))
-    if split_cut is None:
-        split_cut = 1000
-    if n_points == 0:
-        z = np.zeros(0)
-        return CutResult(np.zeros((0, 3)), z.astype(np.int32), z.astype(np.int32), z, CutStats(timer.times),
-                         block_size=z)
+    return BlockCuts(points, pixel_xy, forest, scene, tracer, error, max_cut, offset_scale, block_size,
+                     split_cut, coherence, min_cut_to_judge, visibility, floor).run()
 
-    with timer("cut_selection"):
-        top = max(0, int(np.ceil(np.log2(max(block_size, 1)))))
-        xy = np.asarray(pixel_xy, np.int64)
-        morton = _morton2(xy[:, 0], xy[:, 1])
-        order = np.argsort(morton, kind="stable")
-        morton = morton[order]
-        pts = points.take(order)
-        cells = visibility.cell_of(pts.position) if visibility is not None else None
-        groups = _Groups(pts, morton, cells)
-        code = morton >> (2 * top)
-        run_start = np.flatnonzero(np.r_[True, code[1:] != code[:-1]])
-        run_end = np.r_[run_start[1:], n_points]
-        gids = groups.add(run_start, run_end, np.full(run_start.size, top), code[run_start])
-        point_group = np.repeat(gids, run_end - run_start)
-        stats_rays = np.zeros(n_points, np.int32)
-        # (slots per point ~ the cut size; pages are mapped at first touch,
-        # so room for 256 costs only what is used; growing copies the pool)
-        pool = _Pool(n_points * 256)
 
-        # Step 1: every block's cut starts with the root of every tree.
-        n_roots = len(forest.roots)
-        e_g = np.repeat(gids, n_roots)
-        e_node = np.tile(forest.roots, gids.size).astype(np.int32)
-        # Per-point estimates of the roots (one shadow ray each).
-        rep_, within = _expand(groups.start[e_g], groups.end[e_g] - groups.start[e_g])
-        pt = (groups.start[e_g][rep_] + within).astype(np.int32)
-    mgv = gather_mgv(forest, scene, pts, pt, e_node[rep_], tracer, offset_scale, timer, stats_rays, n_points)
-    with timer("cut_selection"):
-        base = pool.append(mgv)
-        counts = groups.end[e_g] - groups.start[e_g]
-        e_off = base + np.r_[0, np.cumsum(counts)[:-1]]
-    with timer("shading"):
-        # Every point's cut sum (_add_cut_change), RGB; its luminance is the running
-        # estimate that sets the thresholds. With VPLs, the indirect part too.
-        radiance = np.zeros((n_points, 3))
-        indirect = np.zeros((n_points, 3)) if forest.has_indirect else None
-        light_groups = np.zeros((n_points, forest.n_light_groups, 3)) if forest.n_light_groups else None
-        _add_cut_change(radiance, indirect, forest, pt, np.take(e_node, rep_), mgv, groups=light_groups)
-    e_err = _group_errors(forest, groups, e_g, e_node, timer, visibility)
-    # Lazy bounds (cuts.LAZY_FACTOR): e_lz (E,) int8 levels since the
-    # entry's block bound was last its own (0: it is). Not below oriented
-    # nodes (lightcuts: their children's cones cull what theirs do not).
-    e_lz = np.zeros(e_g.size, np.int8)
-    lazy_depth, lazy_factor = _cuts.LAZY_DEPTH, _cuts.LAZY_FACTOR
-    lazy_ok = forest.refine_tables.children[:, 6] != 0  # (the rule of refine_cuts)
+class BlockCuts(CutRefinement):
+    """A cut per block of shading points (the owner of a cut is a block,
+    _Groups): the steps of cuts.CutRefinement on parallel arrays of
+    frontier entries (e_g block, e_node, e_err block bound, e_off first
+    slot of its points' M*G*V in the _Pool, e_lz lazy depth (int8: levels
+    since the entry's block bound was last its own, 0: it is; not below
+    oriented nodes)) and a _ParkedBlocks store. Every point's cut sum is
+    kept up to date (_add_cut_change); its luminance is the running
+    estimate. The points are refined in Morton order (self.pts), returned
+    in the caller's."""
 
-    parked = _ParkedBlocks(n_points * 256)  # (as the pool: pages are mapped at first touch)
-    pulled = False
+    empty_block_size = np.zeros(0)
 
-    while True:
+    def __init__(self, points, pixel_xy, forest, scene, tracer, error=0.02, max_cut=1000, offset_scale=None,
+                 block_size=4, split_cut=None, coherence=0.8, min_cut_to_judge=16, visibility=None, floor=0.0):
+        super().__init__(forest, scene, tracer, error, max_cut, offset_scale, floor, points.position.shape[0])
+        self.points, self.pixel_xy, self.block_size = points, pixel_xy, block_size
+        self.split_cut = 1000 if split_cut is None else split_cut
+        self.coherence, self.min_cut_to_judge, self.visibility = coherence, min_cut_to_judge, visibility
+
+    def _errors(self, g, nodes):
+        return _group_errors(self.forest, self.groups, g, nodes, self.timer, self.visibility)
+
+    def start(self):
+        timer, forest, n_points = self.timer, self.forest, self.n_points
         with timer("cut_selection"):
-            n_groups = groups.start.size
-            lum = luminance(radiance)
-            # Threshold of a block: error x the smallest estimate of its points.
+            top = max(0, int(np.ceil(np.log2(max(self.block_size, 1)))))
+            xy = np.asarray(self.pixel_xy, np.int64)
+            morton = _morton2(xy[:, 0], xy[:, 1])
+            self.order = order = np.argsort(morton, kind="stable")
+            self.morton = morton = morton[order]
+            self.pts = pts = self.points.take(order)
+            cells = self.visibility.cell_of(pts.position) if self.visibility is not None else None
+            self.groups = groups = _Groups(pts, morton, cells)
+            code = morton >> (2 * top)
+            run_start = np.flatnonzero(np.r_[True, code[1:] != code[:-1]])
+            run_end = np.r_[run_start[1:], n_points]
+            gids = groups.add(run_start, run_end, np.full(run_start.size, top), code[run_start])
+            self.point_group = np.repeat(gids, run_end - run_start)
+            # (slots per point ~ the cut size; pages are mapped at first touch,
+            # so room for 256 costs only what is used; growing copies the pool)
+            self.pool = _Pool(n_points * 256)
+
+            # Step 1: every block's cut starts with the root of every tree.
+            e_g, e_node = root_entries(gids, forest.roots)
+            # Per-point estimates of the roots (one shadow ray each).
+            rep_, within = _expand(groups.start[e_g], groups.end[e_g] - groups.start[e_g])
+            pt = (groups.start[e_g][rep_] + within).astype(np.int32)
+        mgv = gather_mgv(forest, self.scene, pts, pt, e_node[rep_], self.tracer, self.offset_scale, timer,
+                         self.stats_rays, n_points)
+        with timer("cut_selection"):
+            base = self.pool.append(mgv)
+            counts = groups.end[e_g] - groups.start[e_g]
+            e_off = base + np.r_[0, np.cumsum(counts)[:-1]]
+        with timer("shading"):
+            # Every point's cut sum (_add_cut_change), RGB; its luminance is the running
+            # estimate that sets the thresholds. With VPLs, the indirect part too.
+            self.radiance = np.zeros((n_points, 3))
+            self.indirect = np.zeros((n_points, 3)) if forest.has_indirect else None
+            self.light_groups = np.zeros((n_points, forest.n_light_groups, 3)) if forest.n_light_groups else None
+            _add_cut_change(self.radiance, self.indirect, forest, pt, np.take(e_node, rep_), mgv,
+                            groups=self.light_groups)
+        e_err = self._errors(e_g, e_node)
+        e_lz = np.zeros(e_g.size, np.int8)
+        self.lazy_ok = forest.refine_tables.children[:, 6] != 0  # (the rule of lightcuts.PointCuts)
+        self.parked = _ParkedBlocks(n_points * 256)  # (as the pool: pages are mapped at first touch)
+        self._set_frontier(e_g, e_node, e_err, e_off, e_lz)
+
+    def _set_frontier(self, e_g, e_node, e_err, e_off, e_lz):
+        self.e_g, self.e_node, self.e_err, self.e_off, self.e_lz = e_g, e_node, e_err, e_off, e_lz
+
+    def thresholds(self):
+        """Threshold of a block: error x the smallest estimate of its points
+        (so Walter's criterion holds at every point); sets self.uneven, the
+        blocks whose darkest point is much darker than their mean (a shadow
+        boundary): not coherent, their threshold would be set by that point
+        for all the others."""
+        groups = self.groups
+        with self.timer("cut_selection"):
+            self.n_groups = n_groups = groups.start.size
+            self.lum = lum = luminance(self.radiance)
             act = np.flatnonzero(groups.active)
             act = act[np.argsort(groups.start[act])]
             threshold = np.full(n_groups, np.inf, np.float32)
             lum_min = np.minimum.reduceat(lum, groups.start[act])
-            threshold[act] = error * (np.maximum(lum_min, floor) if floor > 0 else lum_min)  # (error_floor.py)
-            # A block whose darkest point is much darker than its mean (a
-            # shadow boundary) is not coherent: its threshold would be set by
-            # that point for all the others.
-            uneven = np.zeros(n_groups, bool)
+            threshold[act] = cut_threshold(self.error, lum_min, self.floor)
+            self.uneven = np.zeros(n_groups, bool)
             lum_mean = np.add.reduceat(lum, groups.start[act]) / (groups.end[act] - groups.start[act])
-            uneven[act] = lum_min < coherence * lum_mean
+            self.uneven[act] = lum_min < self.coherence * lum_mean
+        self.threshold = threshold
+        return threshold
+
+    def frontier(self):
+        return self.e_g, self.e_err
+
+    def cut_sizes(self):
+        return self.cut_size, self.in_frontier
+
+    def parked_counts(self):
+        return self.parked.counts(self.n_groups)
+
+    def pull(self, recheck):
+        """Frontier done: blocks whose threshold dropped recheck their parked
+        nodes, bounded exactly again (their bounds may be inherited, looser)."""
+        with self.timer("cut_selection"):
+            e_g, e_node, e_err, e_off = self.parked.remove(lambda g_, n_, err_: err_ > recheck[g_])
             if e_g.size == 0:
-                # Frontier done: blocks whose threshold dropped recheck their
-                # parked nodes (blocks whose cut is full are done).
-                recheck = np.where(parked.counts(n_groups) < max_cut, threshold, np.float32(np.inf))
-                e_g, e_node, e_err, e_off = parked.remove(lambda g_, n_, err_: err_ > recheck[g_])
-                if e_g.size == 0:
-                    break
-                e_lz = np.zeros(e_g.size, np.int8)  # (bounded exactly below)
-                pulled = True
-        if pulled:
-            # Parked bounds may be inherited from the parent (looser): bound
-            # the pulled nodes exactly before deciding.
-            e_err = _group_errors(forest, groups, e_g, e_node, timer, visibility)
-            pulled = False
-        with timer("cut_selection"):
-            in_frontier = np.bincount(e_g, minlength=n_groups)
-            cut_size = parked.counts(n_groups) + in_frontier
-            want = (e_err > threshold[e_g]) & (cut_size[e_g] < max_cut)
+                return False
+        self._set_frontier(e_g, e_node, self._errors(e_g, e_node), e_off, np.zeros(e_g.size, np.int8))
+        return True
 
-            # Coherence: a block still refining at split_cut nodes splits in
-            # 4, and so does an uneven one. (A block whose cut is full is
-            # done: its quadrants would inherit the full cut and could not
-            # refine it.)
-            wanting = np.bincount(e_g[want], minlength=n_groups) > 0
-            split = wanting & (groups.level > 0) & ((cut_size >= split_cut)
-                                                    | (uneven & (cut_size >= min_cut_to_judge)))
-        if split.any():
-            with timer("cut_selection"):
-                # All entries of the split blocks (frontier and parked) go to
-                # the quadrants (with their parent's bounds, see below).
-                in_split = split[e_g]
-                p_g, p_node, p_err, p_off = parked.remove(lambda g_, n_, err_: split[g_])
-                s_g = np.r_[e_g[in_split], p_g]
-                s_node = np.r_[e_node[in_split], p_node]
-                s_err = np.r_[e_err[in_split], p_err]
-                s_off = np.r_[e_off[in_split], p_off]
-                e_g, e_node, e_err, e_off = e_g[~in_split], e_node[~in_split], e_err[~in_split], e_off[~in_split]
-                e_lz = e_lz[~in_split]
-                parents = np.flatnonzero(split)
-                groups.active[parents] = False
-                lvl = groups.level[parents] - 1
-                child_code = (groups.code[parents][:, None] * 4 + np.arange(4)).reshape(-1)
-                child_lvl = np.repeat(lvl, 4)
-                c_start = np.empty(child_code.size, np.int64)
-                c_end = np.empty(child_code.size, np.int64)
-                for level in np.unique(child_lvl):  # a loop over levels (<= 5), not blocks
-                    m = child_lvl == level
-                    shifted = morton >> (2 * int(level))
-                    c_start[m] = np.searchsorted(shifted, child_code[m], side="left")
-                    c_end[m] = np.searchsorted(shifted, child_code[m], side="right")
-                nonempty = c_end > c_start
-                parent_of = np.repeat(parents, 4)[nonempty]
-                new_ids = groups.add(c_start[nonempty], c_end[nonempty], child_lvl[nonempty],
-                                     child_code[nonempty])
-                rep_c, within_c = _expand(c_start[nonempty], (c_end - c_start)[nonempty])
-                point_group[c_start[nonempty][rep_c] + within_c] = new_ids[rep_c]
-                # Each entry of a parent -> one entry per non-empty quadrant.
-                order_p = np.argsort(parent_of, kind="stable")
-                par_sorted = parent_of[order_p]
-                first = np.searchsorted(par_sorted, s_g, side="left")
-                last = np.searchsorted(par_sorted, s_g, side="right")
-                rep_e, k = _expand(first, last - first)
-                child = new_ids[order_p][first[rep_e] + k]
-                n_g = child
-                n_node = s_node[rep_e]
-                n_off = s_off[rep_e] + (groups.start[child] - groups.start[s_g[rep_e]])
-                # A quadrant's points are some of its parent's: the parent's
-                # block bound holds for them (inherited). Only entries that
-                # the quadrant's own threshold (>= its parent's) cannot settle
-                # with it are bounded exactly for the quadrant.
-                n_err = s_err[rep_e]
-                lum_new = _run_min(lum, c_start[nonempty], c_end[nonempty])
-                lum_new = np.maximum(lum_new, floor) if floor > 0 else lum_new
-                exact = np.flatnonzero(n_err > error * lum_new[child - new_ids[0]])
-            if exact.size:
-                n_err[exact] = _group_errors(forest, groups, n_g[exact], n_node[exact], timer, visibility)
-            with timer("cut_selection"):
-                e_g = np.r_[e_g, n_g]
-                e_node = np.r_[e_node, n_node].astype(np.int32)
-                e_err = np.r_[e_err, n_err]
-                e_off = np.r_[e_off, n_off]
-                # (quadrants' inherited bounds: no lazy bounds below them
-                # until one is bounded for the quadrant)
-                n_lz = np.full(n_g.size, lazy_depth, np.int8)
-                n_lz[exact] = 0
-                e_lz = np.r_[e_lz, n_lz]
-            continue
+    def wanted(self, threshold):
+        with self.timer("cut_selection"):
+            self.in_frontier = np.bincount(self.e_g, minlength=self.n_groups)
+            self.cut_size = self.parked.counts(self.n_groups) + self.in_frontier
+        return super().wanted(threshold)
 
+    def split(self, want):
+        """Coherence: a block still refining at split_cut nodes splits in 4,
+        and so does an uneven one. (A block whose cut is full is done: its
+        quadrants would inherit the full cut and could not refine it.)"""
+        groups, cut_size = self.groups, self.cut_size
+        with self.timer("cut_selection"):
+            wanting = np.bincount(self.e_g[want], minlength=self.n_groups) > 0
+            split = wanting & (groups.level > 0) & ((cut_size >= self.split_cut)
+                                                    | (self.uneven & (cut_size >= self.min_cut_to_judge)))
+        if not split.any():
+            return False
+        self._split(split)
+        return True
+
+    def _split(self, split):
+        """All entries of the split blocks (frontier and parked) go to their
+        quadrants, with their parent's bounds."""
+        groups, morton, e_g = self.groups, self.morton, self.e_g
+        with self.timer("cut_selection"):
+            in_split = split[e_g]
+            p_g, p_node, p_err, p_off = self.parked.remove(lambda g_, n_, err_: split[g_])
+            s_g = np.r_[e_g[in_split], p_g]
+            s_node = np.r_[self.e_node[in_split], p_node]
+            s_err = np.r_[self.e_err[in_split], p_err]
+            s_off = np.r_[self.e_off[in_split], p_off]
+            keep = ~in_split
+            self._set_frontier(e_g[keep], self.e_node[keep], self.e_err[keep], self.e_off[keep], self.e_lz[keep])
+            parents = np.flatnonzero(split)
+            groups.active[parents] = False
+            lvl = groups.level[parents] - 1
+            child_code = (groups.code[parents][:, None] * 4 + np.arange(4)).reshape(-1)
+            child_lvl = np.repeat(lvl, 4)
+            c_start = np.empty(child_code.size, np.int64)
+            c_end = np.empty(child_code.size, np.int64)
+            for level in np.unique(child_lvl):  # a loop over levels (<= 5), not blocks
+                m = child_lvl == level
+                shifted = morton >> (2 * int(level))
+                c_start[m] = np.searchsorted(shifted, child_code[m], side="left")
+                c_end[m] = np.searchsorted(shifted, child_code[m], side="right")
+            nonempty = c_end > c_start
+            parent_of = np.repeat(parents, 4)[nonempty]
+            new_ids = groups.add(c_start[nonempty], c_end[nonempty], child_lvl[nonempty], child_code[nonempty])
+            rep_c, within_c = _expand(c_start[nonempty], (c_end - c_start)[nonempty])
+            self.point_group[c_start[nonempty][rep_c] + within_c] = new_ids[rep_c]
+            # Each entry of a parent -> one entry per non-empty quadrant.
+            order_p = np.argsort(parent_of, kind="stable")
+            par_sorted = parent_of[order_p]
+            first = np.searchsorted(par_sorted, s_g, side="left")
+            last = np.searchsorted(par_sorted, s_g, side="right")
+            rep_e, k = _expand(first, last - first)
+            child = new_ids[order_p][first[rep_e] + k]
+            n_g = child
+            n_node = s_node[rep_e]
+            n_off = s_off[rep_e] + (groups.start[child] - groups.start[s_g[rep_e]])
+            # A quadrant's points are some of its parent's: the parent's
+            # block bound holds for them (inherited). Only entries that
+            # the quadrant's own threshold (>= its parent's) cannot settle
+            # with it are bounded exactly for the quadrant.
+            n_err = s_err[rep_e]
+            lum_new = floored(_run_min(self.lum, c_start[nonempty], c_end[nonempty]), self.floor)
+            exact = np.flatnonzero(n_err > self.error * lum_new[child - new_ids[0]])
+        if exact.size:
+            n_err[exact] = self._errors(n_g[exact], n_node[exact])
+        with self.timer("cut_selection"):
+            # (quadrants' inherited bounds: no lazy bounds below them
+            # until one is bounded for the quadrant)
+            n_lz = np.full(n_g.size, _cuts.LAZY_DEPTH, np.int8)
+            n_lz[exact] = 0
+            self._set_frontier(np.r_[self.e_g, n_g], np.r_[self.e_node, n_node].astype(np.int32),
+                               np.r_[self.e_err, n_err], np.r_[self.e_off, n_off], np.r_[self.e_lz, n_lz])
+
+    def refine(self, want):
+        """Park the entries not wanted; replace the wanted by their two
+        children, the other child with one shadow ray per point of the
+        block."""
+        timer, forest, groups, pool = self.timer, self.forest, self.groups, self.pool
+        e_g, e_node, e_err, e_off, e_lz = self.e_g, self.e_node, self.e_err, self.e_off, self.e_lz
         with timer("cut_selection"):
-            # (only blocks that could exceed max_cut need the budget)
-            if want.any() and (cut_size + in_frontier > max_cut).any():
-                want = limit_to_budget(want, e_g, e_err, max_cut - cut_size, n_groups)
             # (index arrays once, then gathers: cheaper than 9 boolean masks)
             keep = np.flatnonzero(~want)
             want = np.flatnonzero(want)
-            parked.add(e_g, e_node, e_err, e_off, rows=keep)
+            self.parked.add(e_g, e_node, e_err, e_off, rows=keep)
             r_g, r_node, r_off, r_err = (np.take(e_g, want), np.take(e_node, want), np.take(e_off, want),
                                          np.take(e_err, want))
             r_lz = np.take(e_lz, want)
             if r_g.size == 0:
-                e_g, e_node, e_err, e_off = r_g, r_node, e_err[:0], r_off
-                e_lz = r_lz
-                continue
+                self._set_frontier(r_g, r_node, e_err[:0], r_off, r_lz)
+                return
             shared = forest.shared[r_node]
             other = forest.other[r_node]
             r_start = groups.start[r_g]
@@ -730,14 +757,15 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
             pt = np.repeat(r_start - first, counts) + pair  # (intp: eval_mg's gathers take it as is)
             parent_mgv = pool.take(np.repeat(r_off - first, counts) + pair)  # (3,E)
         # The other child: one shadow ray per point of the block.
-        o_mgv = gather_mgv(forest, scene, pts, pt, other, tracer, offset_scale, timer,
-                             stats_rays, n_points, counts=counts)
+        o_mgv = gather_mgv(forest, self.scene, self.pts, pt, other, self.tracer, self.offset_scale, timer,
+                           self.stats_rays, self.n_points, counts=counts)
         with timer("cut_selection"):
             base = pool.append(o_mgv)
             o_off = base + first
         with timer("shading"):
             # n -> s, o: the cut sum changes by (M*G*V_o - M*G*V_n) * I_o
-            _add_cut_change(radiance, indirect, forest, pt, other, o_mgv, parent_mgv, counts, light_groups)
+            _add_cut_change(self.radiance, self.indirect, forest, pt, other, o_mgv, parent_mgv, counts,
+                            self.light_groups)
         with timer("cut_selection"):
             e_g = np.repeat(r_g, 2)
             e_node = np.stack([shared, other], axis=1).reshape(-1).astype(np.int32)
@@ -749,41 +777,43 @@ def refine_block_cuts(points, pixel_xy, forest: LightForest, scene, tracer, erro
             e_err = np.repeat(r_err, 2) * np.take(forest.parent_ratio, e_node)
             e_err[np.take(forest.leaf, e_node)] = 0
             # Lazy bounds: far above the block's threshold, refined on the
-            # inherited bound, up to lazy_depth levels below an own bound.
-            d_next = r_lz.astype(np.int8) + np.int8(1)
-            d_next *= (d_next <= lazy_depth) & (r_err < np.inf) & np.take(lazy_ok, r_node)
-            e_thr = np.take(threshold, e_g)
-            e_lz = np.repeat(d_next, 2) * (e_err > lazy_factor * e_thr)
+            # inherited bound, up to LAZY_DEPTH levels below an own bound.
+            d_next = lazy_depth_next(r_lz.astype(np.int8), r_err, np.take(self.lazy_ok, r_node))
+            e_thr = np.take(self.threshold, e_g)
+            e_lz = np.repeat(d_next, 2) * (e_err > lazy_thresholds(e_thr))
             # A block whose cut is now full (max_cut) is done: its children
             # are never refined again, so they keep the inherited bound (an
             # upper bound all the same, summed into the error-bound pass).
-            full = (cut_size + np.bincount(r_g, minlength=n_groups)) >= max_cut
+            full = (self.cut_size + np.bincount(r_g, minlength=self.n_groups)) >= self.max_cut
             over = (e_err > e_thr) & ~np.take(full, e_g)
             exact = np.flatnonzero(over & (e_lz == 0))
             lazy = np.flatnonzero(e_lz)
         if exact.size:
-            e_err[exact] = _group_errors(forest, groups, np.take(e_g, exact), np.take(e_node, exact), timer,
-                                         visibility)
-        if visibility is not None and lazy.size:
+            e_err[exact] = self._errors(np.take(e_g, exact), np.take(e_node, exact))
+        if self.visibility is not None and lazy.size:
             with timer("cut_selection"):
                 # (the grid still culls lazy entries, as it does exact ones)
                 lz_err = e_err[lazy]
-                _block_invisibility(lz_err, visibility, groups, np.take(e_g, lazy), np.take(e_node, lazy))
+                _block_invisibility(lz_err, self.visibility, groups, np.take(e_g, lazy), np.take(e_node, lazy))
                 e_err[lazy] = lz_err
+        self._set_frontier(e_g, e_node, e_err, e_off, e_lz)
 
-    pool.release()
-    pk_g, _, pk_err, _ = parked.arrays()
-    parked.release()
-    with timer("shading"):
-        n_groups = groups.start.size
-        cut_g = np.bincount(pk_g, minlength=n_groups)
-        err_g = np.bincount(pk_g, weights=pk_err, minlength=n_groups)
-        cut_size = cut_g[point_group].astype(np.int32)
-        err_sum = err_g[point_group]
-        block = (1 << groups.level[point_group]).astype(np.float32)
-        # Back to the caller's order.
-        inverse = np.empty_like(order)
-        inverse[order] = np.arange(n_points)
-    return CutResult(radiance[inverse], cut_size[inverse], stats_rays[inverse], err_sum[inverse],
-                     CutStats(timer.times), None if indirect is None else indirect[inverse], block[inverse],
-                     light_groups=None if light_groups is None else light_groups[inverse])
+    def finish(self):
+        self.pool.release()
+        pk_g, _, pk_err, _ = self.parked.arrays()
+        self.parked.release()
+        groups, point_group, order, n_points = self.groups, self.point_group, self.order, self.n_points
+        with self.timer("shading"):
+            n_groups = groups.start.size
+            cut_g = np.bincount(pk_g, minlength=n_groups)
+            err_g = np.bincount(pk_g, weights=pk_err, minlength=n_groups)
+            cut_size = cut_g[point_group].astype(np.int32)
+            err_sum = err_g[point_group]
+            block = (1 << groups.level[point_group]).astype(np.float32)
+            # Back to the caller's order.
+            inverse = np.empty_like(order)
+            inverse[order] = np.arange(n_points)
+        indirect, light_groups = self.indirect, self.light_groups
+        return CutResult(self.radiance[inverse], cut_size[inverse], self.stats_rays[inverse], err_sum[inverse],
+                         CutStats(self.timer.times), None if indirect is None else indirect[inverse], block[inverse],
+                         light_groups=None if light_groups is None else light_groups[inverse])

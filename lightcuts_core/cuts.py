@@ -1,7 +1,30 @@
 """What the two cut refinements share (per-point cuts, lightcuts.py; coherent
-block cuts, blockcuts.py): the result record, the lazy-bound rule, the
-representatives' M*G*V with their shadow rays, the nodes' error bounds and
-the cut-size budget. (reference.py returns the same record.)"""
+block cuts, blockcuts.py): the refinement skeleton (`CutRefinement.run`),
+its rules (the threshold with its floor, the parked nodes' recheck, the
+cut-size budget, the lazy-bound depth, the roots), the result record, the
+representatives' M*G*V with their shadow rays and the nodes' error bounds.
+(reference.py returns the same record; refiners.py puts the three behind
+one interface.)
+
+The skeleton, one round per pass over the frontier of every cut of a batch
+(Walter et al. 2005, sec. 4, as a wavefront; a cut's *owner* is a shading
+point, or a block of them):
+
+    start at the roots (gather M*G*V, bound)
+    loop:
+        threshold = error x max(estimate, floor) per owner
+        frontier empty: recheck the parked nodes of owners whose threshold
+            dropped below their bound (bounded exactly again); none: done
+        want = bound > threshold and cut < max_cut
+        (lower bounds: prove nodes fully visible instead of refining them)
+        (block cuts: split incoherent blocks, then start the round again)
+        budget: near max_cut only the largest bounds are refined
+        park the others; replace the wanted nodes by their two children
+            (the shared child keeps its parent's M*G*V, the other gets a
+            shadow ray; children inherit their parent's bound times the
+            intensity ratio; lazy ones are refined again on it, the others
+            bounded exactly)
+"""
 
 from __future__ import annotations
 
@@ -82,6 +105,135 @@ def group_sums(forest, n_points, pt, node, contrib) -> np.ndarray:
 # refined instead. What it saves: docs/PERFORMANCE.md, "Lazy bounds".
 LAZY_FACTOR = np.float32(2.0)
 LAZY_DEPTH = 2
+
+
+def root_entries(owners: np.ndarray, roots) -> tuple:
+    """Step 1 of every cut: (owner (E,), node (E,) int32), the root of every
+    light tree for each owner (owners (O,) sorted: the entries stay sorted)."""
+    return np.repeat(owners, len(roots)), np.tile(roots, owners.size).astype(np.int32)
+
+
+def floored(estimate: np.ndarray, floor: float) -> np.ndarray:
+    """The estimate under Walter's threshold: max(estimate, floor), the
+    floor of error_floor.py (0: none)."""
+    return np.maximum(estimate, floor) if floor > 0 else estimate
+
+
+def cut_threshold(error: float, estimate: np.ndarray, floor: float) -> np.ndarray:
+    """(O,) float32 threshold of each cut owner: Walter's criterion (2005,
+    eq. 3 with Weber's law) with an absolute floor (error_floor.py),
+    threshold = error * max(estimate, floor)."""
+    return (error * floored(estimate, floor)).astype(np.float32)
+
+
+def recheck_thresholds(threshold: np.ndarray, parked_count: np.ndarray, max_cut: int) -> np.ndarray:
+    """The thresholds parked nodes are checked against once the frontier is
+    empty: an owner whose estimate dropped since a node was parked has it
+    refined after all; an owner whose cut is full is done (inf)."""
+    return np.where(parked_count < max_cut, threshold, np.float32(np.inf))
+
+
+def lazy_depth_next(parent_depth: np.ndarray, parent_err: np.ndarray, lazy_ok) -> np.ndarray:
+    """The lazy depth children get if lazy (LAZY_FACTOR): their parent's + 1,
+    0 when the parent is LAZY_DEPTH levels below its last own bound, when
+    its bound is infinite (x inside its box: the inherited bound says
+    nothing) or below nodes where lazy bounds are not allowed (lazy_ok 0:
+    oriented nodes, RefineTables.children column 6)."""
+    d_next = parent_depth + parent_depth.dtype.type(1)
+    d_next *= (d_next <= LAZY_DEPTH) & (parent_err < np.inf)
+    d_next *= lazy_ok
+    return d_next
+
+
+def lazy_thresholds(threshold: np.ndarray) -> np.ndarray:
+    """Above these (LAZY_FACTOR x the threshold) an inherited bound is
+    refined again on itself, without an exact bound."""
+    return threshold * LAZY_FACTOR
+
+
+class CutRefinement:
+    """The refinement skeleton shared by per-point cuts (lightcuts.PointCuts)
+    and block cuts (blockcuts.BlockCuts): `run` is the loop of the module
+    docstring, written once; a strategy holds its cuts' store (records per
+    point, parallel arrays per block) and implements its steps:
+
+    start()               the cuts at the roots, gathered and bounded
+    thresholds() -> (O,)  float32 threshold per cut owner (cut_threshold)
+    frontier() -> (owner (E,), bound (E,)) of the frontier's entries
+    cut_sizes() -> (cut (O,), in_frontier (O,)) nodes per owner
+    parked_counts() -> (O,) parked nodes per owner
+    pull(recheck) -> bool the parked entries above recheck (O,) back into
+                          the frontier, bounded exactly; False: none
+    prove(want, threshold) -> want   (lower bounds; default: none)
+    split(want) -> bool   (block cuts: split, the round starts again)
+    refine(want)          park ~want, the wanted by their children
+    finish() -> CutResult
+
+    Every strategy is timed by self.timer and counts its shadow rays per
+    point in self.stats_rays."""
+
+    def __init__(self, forest, scene, tracer, error, max_cut, offset_scale, floor, n_points):
+        from .shadow import shadow_offset
+        from .timing import PhaseTimer
+        self.forest, self.scene, self.tracer = forest, scene, tracer
+        self.error, self.floor = error, floor
+        self.max_cut = max(int(max_cut), len(forest.roots))
+        self.offset_scale = np.float32(shadow_offset(scene) if offset_scale is None else offset_scale)
+        self.timer = PhaseTimer()
+        self.n_points = n_points
+        self.stats_rays = np.zeros(n_points, np.int32)
+
+    def run(self) -> "CutResult":
+        if self.n_points == 0:
+            z = np.zeros(0)
+            return CutResult(np.zeros((0, 3)), z.astype(np.int32), z.astype(np.int32), z,
+                             CutStats(self.timer.times), block_size=self.empty_block_size)
+        self.start()
+        while True:
+            threshold = self.thresholds()
+            if self.frontier()[0].size == 0:
+                with self.timer("cut_selection"):
+                    recheck = recheck_thresholds(threshold, self.parked_counts(), self.max_cut)
+                if not self.pull(recheck):
+                    break
+            want = self.prove(self.wanted(threshold), threshold)
+            if self.split(want):
+                continue
+            self.refine(self.budget(want))
+        return self.finish()
+
+    empty_block_size = None
+
+    def wanted(self, threshold: np.ndarray) -> np.ndarray:
+        """(E,) bool: the frontier's entries whose bound exceeds their
+        owner's threshold, in cuts not yet full. Sets self.entry_threshold
+        (E,), each entry's owner's threshold."""
+        owner, err = self.frontier()
+        with self.timer("cut_selection"):
+            cut_size, _ = self.cut_sizes()
+            thr = np.take(threshold, owner)
+            want = err > thr
+            if not (cut_size < self.max_cut).all():
+                want &= np.take(cut_size, owner) < self.max_cut
+        self.entry_threshold = thr
+        return want
+
+    def prove(self, want: np.ndarray, threshold: np.ndarray) -> np.ndarray:
+        return want
+
+    def split(self, want: np.ndarray) -> bool:
+        return False
+
+    def budget(self, want: np.ndarray) -> np.ndarray:
+        """want, where an owner wants more refinements than max_cut allows,
+        with only its largest bounds kept (limit_to_budget)."""
+        owner, err = self.frontier()
+        with self.timer("cut_selection"):
+            cut_size, in_frontier = self.cut_sizes()
+            # (only owners that could exceed max_cut need the budget)
+            if want.any() and (cut_size + in_frontier > self.max_cut).any():
+                want = limit_to_budget(want, owner, err, self.max_cut - cut_size, cut_size.size)
+        return want
 
 
 def shadowed_pairs(scene, points, pt, kinds, rep, tracer, offset_scale, timer, stats_rays, n_points,

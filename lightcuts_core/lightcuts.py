@@ -22,11 +22,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import cuts as _cuts
-from .cuts import CutResult, CutStats, error_bounds, gather_mgv, limit_to_budget, shadowed_pairs
+from .cuts import (CutRefinement, CutResult, CutStats, cut_threshold, error_bounds, gather_mgv, group_sums,
+                   lazy_depth_next, lazy_thresholds, root_entries, shadowed_pairs)
 from .lightforest import LightForest
-from .shadow import shadow_offset
-from .timing import PhaseTimer
 from .visgrid import apply_invisibility
 
 # Frontier and parked entries are records of 8 four-byte columns (32 bytes:
@@ -96,7 +94,7 @@ class _ParkedCuts:
         light group of their nodes (cuts.group_sums; pulled entries add 0)."""
         out = np.zeros((self.n_points, forest.n_light_groups, 3))
         for pt, node, mgv, _ in self._chunks:
-            out += _cuts.group_sums(forest, self.n_points, pt, node, mgv * np.take(forest.intensity, node, axis=0))
+            out += group_sums(forest, self.n_points, pt, node, mgv * np.take(forest.intensity, node, axis=0))
         return out
 
     def totals(self, intensity, group=None):
@@ -175,191 +173,213 @@ def refine_cuts(points, forest: LightForest, scene, tracer, error: float = 0.02,
     full_visibility: optional FullVisibility (lower bounds, ibid.).
     floor: luminance under which the estimate no longer lowers the
     threshold (error_floor.py): threshold = error * max(estimate, floor)."""
-    timer = PhaseTimer()
-    n_points = points.position.shape[0]
-    if offset_scale is None:
-        offset_scale = shadow_offset(scene)
-    offset_scale = np.float32(offset_scale)
-    stats_rays = np.zeros(n_points, np.int32)
-    if n_points == 0:
-        z = np.zeros(0)
-        return CutResult(np.zeros((0, 3)), z.astype(np.int32), z.astype(np.int32), z, CutStats(timer.times))
-    max_cut = max(int(max_cut), len(forest.roots))
-    tables = forest.refine_tables
+    return PointCuts(points, forest, scene, tracer, error, max_cut, offset_scale, visibility,
+                     full_visibility, floor).run()
 
-    # Step 1: the cut of every point starts with the root of every tree.
-    with timer("cut_selection"):
-        n_roots = len(forest.roots)
-        f_pt = np.repeat(np.arange(n_points, dtype=np.int32), n_roots)
-        f_node = np.tile(forest.roots, n_points).astype(np.int32)
-    f_mgv = gather_mgv(forest, scene, points, f_pt, f_node, tracer, offset_scale, timer, stats_rays, n_points)
-    point_cell = visibility.cell_of(points.position) if visibility is not None else None
-    shaft_groups = None  # (full_visibility: this batch's groups and proofs, made on first use)
-    f_err = error_bounds(forest, points, f_pt, f_node, timer)
-    if point_cell is not None:
-        apply_invisibility(f_err, visibility, point_cell[f_pt], f_node)
 
-    with timer("cut_selection"):
-        # Running estimate per point, in luminance, for the threshold only (float64).
-        estimate = np.bincount(f_pt, weights=_rowdot(f_mgv, np.take(tables.ilum, f_node, axis=0)),
-                               minlength=n_points)
-        front = _records(f_pt, f_node, f_mgv, f_err)  # the frontier, sorted by point
-        parked = _ParkedCuts(n_points)
-        # cut size = roots + refinements; nodes in the frontier per point
-        cut_size = np.full(n_points, n_roots, np.int32)
-        in_frontier = np.bincount(f_pt, minlength=n_points).astype(np.int32)
+class PointCuts(CutRefinement):
+    """A cut per shading point (the owner of a cut is a point): the steps of
+    cuts.CutRefinement on a frontier of records (_records), sorted by point,
+    and a _ParkedCuts store. The running estimate per point is in
+    luminance, for the threshold only (float64); the radiance is summed
+    over the final cut (_ParkedCuts.totals)."""
 
-    while True:
-        pulled = False
+    def __init__(self, points, forest, scene, tracer, error=0.02, max_cut=1000, offset_scale=None,
+                 visibility=None, full_visibility=None, floor=0.0):
+        super().__init__(forest, scene, tracer, error, max_cut, offset_scale, floor, points.position.shape[0])
+        self.points = points
+        self.visibility, self.full_visibility = visibility, full_visibility
+        self.tables = forest.refine_tables
+        self.shaft_groups = None  # (full_visibility: this batch's groups and proofs, made on first use)
+
+    def _bound(self, f_err, f_pt, f_node):
+        """f_err (E,) (a frontier column or an array) set to the exact error
+        bounds of (f_pt, f_node), invisible clusters at 0."""
+        f_err[:] = error_bounds(self.forest, self.points, f_pt, f_node, self.timer)
+        self._invisible(f_err, f_pt, f_node)
+
+    def _invisible(self, f_err, f_pt, f_node):
+        if self.point_cell is not None:
+            apply_invisibility(f_err, self.visibility, self.point_cell[f_pt], f_node)
+
+    def start(self):
+        timer, points, forest, n = self.timer, self.points, self.forest, self.n_points
+        # Step 1: the cut of every point starts with the root of every tree.
         with timer("cut_selection"):
-            # Walter's criterion, with an absolute floor (error_floor.py):
-            # threshold = error * max(estimate, floor)
-            threshold = (error * (np.maximum(estimate, floor) if floor > 0 else estimate)).astype(np.float32)
-            if front.shape[0] == 0:
-                # Converged for the frontier: parked nodes of points whose
-                # estimate dropped since they were parked are checked again.
-                # (Points whose cut is full are done.)
-                recheck = np.where(parked.live < max_cut, threshold, np.float32(np.inf))
-                if not (parked.max_err > recheck).any():
-                    break
-                front = parked.pull(recheck)
-                front.view(np.int32)[:, _VIS] = 0  # (parking forgets the proof; safe)
-                in_frontier = np.bincount(front.view(np.int32)[:, _PT], minlength=n_points).astype(np.int32)
-                pulled = True
+            f_pt, f_node = root_entries(np.arange(n, dtype=np.int32), forest.roots)
+        f_mgv = gather_mgv(forest, self.scene, points, f_pt, f_node, self.tracer, self.offset_scale, timer,
+                           self.stats_rays, n)
+        self.point_cell = self.visibility.cell_of(points.position) if self.visibility is not None else None
+        f_err = error_bounds(forest, points, f_pt, f_node, timer)
+        self._invisible(f_err, f_pt, f_node)
+        with timer("cut_selection"):
+            self.estimate = np.bincount(f_pt, weights=_rowdot(f_mgv, np.take(self.tables.ilum, f_node, axis=0)),
+                                        minlength=n)
+            self.front = _records(f_pt, f_node, f_mgv, f_err)  # the frontier, sorted by point
+            self.parked = _ParkedCuts(n)
+            # cut size = roots + refinements; nodes in the frontier per point
+            self.cut_size = np.full(n, len(forest.roots), np.int32)
+            self.in_frontier = np.bincount(f_pt, minlength=n).astype(np.int32)
+
+    def thresholds(self):
+        with self.timer("cut_selection"):
+            return cut_threshold(self.error, self.estimate, self.floor)
+
+    def frontier(self):
+        return self.front.view(np.int32)[:, _PT], self.front[:, _ERR]
+
+    def cut_sizes(self):
+        return self.cut_size, self.in_frontier
+
+    def parked_counts(self):
+        return self.parked.live
+
+    def pull(self, recheck):
+        """Converged for the frontier: the parked nodes of points whose
+        estimate dropped since they were parked, bounded exactly again
+        (their bounds may be inherited, looser)."""
+        with self.timer("cut_selection"):
+            if not (self.parked.max_err > recheck).any():
+                return False
+            front = self.parked.pull(recheck)
             front_i = front.view(np.int32)
-            f_pt, f_node, f_err = front_i[:, _PT], front_i[:, _NODE], front[:, _ERR]
-        if pulled:
-            # Parked bounds may be inherited from the parent (looser): bound
-            # the pulled nodes exactly before deciding.
-            f_err[:] = error_bounds(forest, points, f_pt, f_node, timer)
-            if point_cell is not None:
-                apply_invisibility(f_err, visibility, point_cell[f_pt], f_node)
+            front_i[:, _VIS] = 0  # (parking forgets the proof; safe)
+            self.in_frontier = np.bincount(front_i[:, _PT], minlength=self.n_points).astype(np.int32)
+            self.front = front
+        self._bound(front[:, _ERR], front_i[:, _PT], front_i[:, _NODE])
+        return True
+
+    def prove(self, want, threshold):
+        """Lower bounds (De Bodt & Dutre 2008, sec. 3.1): nodes whose lower
+        bound would make refining them unnecessary, (upper - lower) <=
+        threshold, proven fully visible by an empty shaft are kept with
+        that error instead."""
+        fv = self.full_visibility
+        if fv is None or not want.any():
+            return want
+        front, forest, points = self.front, self.forest, self.points
+        front_i = front.view(np.int32)
+        f_pt, f_node, f_err = front_i[:, _PT], front_i[:, _NODE], front[:, _ERR]
+        with self.timer("shaft_culling"):
+            f_vis = front_i[:, _VIS] != 0
+            cand = np.flatnonzero(want & ~f_vis & (np.take(forest.kind, f_node) < 2))
+            lb = fv.lower_errors(forest, points, f_pt[cand], f_node[cand])
+            # An occluded representative (M*G*V = 0 while lb > 0) has a
+            # blocked shadow ray inside the shaft: not empty, no test.
+            useful = ((lb > 0) & (f_err[cand] - lb <= threshold[f_pt[cand]])
+                      & (np.take(front[:, _MGV], cand, axis=0) > 0).any(axis=1))
+            test, lb = cand[useful], lb[useful]
+            if test.size:
+                if self.shaft_groups is None:
+                    self.shaft_groups = fv.shaft_groups(points)
+                empty = fv.prove(forest, self.shaft_groups, f_pt[test], f_node[test])
+                proven = test[empty]
+                front_i[proven, _VIS] = 1
+                f_err[proven] = np.maximum(f_err[proven] - lb[empty], 0)
+                want[proven] = False
+        return want
+
+    def refine(self, want):
+        """Park the entries not wanted; replace the wanted by their two
+        children: the shared child keeps M*G*V, the other needs a ray."""
+        timer, n = self.timer, self.n_points
         with timer("cut_selection"):
-            thr = np.take(threshold, f_pt)
-            want = f_err > thr
-            if not (cut_size < max_cut).all():
-                want &= np.take(cut_size, f_pt) < max_cut
-        if full_visibility is not None and want.any():
-            # Try to prove full visibility where the lower bound would make
-            # refining unnecessary: (upper - lower) <= threshold.
-            with timer("shaft_culling"):
-                f_vis = front_i[:, _VIS] != 0
-                cand = np.flatnonzero(want & ~f_vis & (np.take(forest.kind, f_node) < 2))
-                lb = full_visibility.lower_errors(forest, points, f_pt[cand], f_node[cand])
-                # An occluded representative (M*G*V = 0 while lb > 0) has a
-                # blocked shadow ray inside the shaft: not empty, no test.
-                useful = ((lb > 0) & (f_err[cand] - lb <= threshold[f_pt[cand]])
-                          & (np.take(front[:, _MGV], cand, axis=0) > 0).any(axis=1))
-                test, lb = cand[useful], lb[useful]
-                if test.size:
-                    if shaft_groups is None:
-                        shaft_groups = full_visibility.shaft_groups(points)
-                    empty = full_visibility.prove(forest, shaft_groups, f_pt[test], f_node[test])
-                    proven = test[empty]
-                    front_i[proven, _VIS] = 1
-                    f_err[proven] = np.maximum(f_err[proven] - lb[empty], 0)
-                    want[proven] = False
-        with timer("cut_selection"):
-            # (only points that could exceed max_cut need the budget)
-            if want.any() and (cut_size + in_frontier > max_cut).any():
-                want = limit_to_budget(want, f_pt, f_err, max_cut - cut_size, n_points)
             keep = np.flatnonzero(~want)
             want = np.flatnonzero(want)
             if keep.size:
-                parked.park(front if want.size == 0 else np.take(front, keep, axis=0))
+                self.parked.park(self.front if want.size == 0 else np.take(self.front, keep, axis=0))
             if want.size == 0:
-                front = front[:0]
-                in_frontier[:] = 0
-                continue
-            parent = np.take(front, want, axis=0)
+                self.front = self.front[:0]
+                self.in_frontier[:] = 0
+                return
+            parent = np.take(self.front, want, axis=0)
             parent_i = parent.view(np.int32)
             c_pt = np.ascontiguousarray(parent_i[:, _PT])
-            c_thr = np.take(thr, want)
+            c_thr = np.take(self.entry_threshold, want)
             # shared child, other child, bound ratios, other's rep and kind
-            ch = np.take(tables.children, parent_i[:, _NODE], axis=0)
-            kinds = tables.single_kind if tables.single_kind is not None else ch[:, 5]
-            c_vis = parent_i[:, _VIS] != 0 if full_visibility is not None else None
-
-        # Refine: the shared child keeps M*G*V; the other child needs a ray.
-        o_mgv = shadowed_pairs(scene, points, c_pt, kinds, ch[:, 4], tracer, offset_scale, timer,
-                                stats_rays, n_points, c_vis)
+            ch = np.take(self.tables.children, parent_i[:, _NODE], axis=0)
+            kinds = self.tables.single_kind if self.tables.single_kind is not None else ch[:, 5]
+            c_vis = parent_i[:, _VIS] != 0 if self.full_visibility is not None else None
+        o_mgv = shadowed_pairs(self.scene, self.points, c_pt, kinds, ch[:, 4], self.tracer, self.offset_scale,
+                               timer, self.stats_rays, n, c_vis)
         with timer("cut_selection"):
             # Estimate update: parent's estimate -> sum of the children's
             # (the shared child has the parent's M*G*V).
             delta = o_mgv - parent[:, _MGV]
-            estimate += np.bincount(c_pt, weights=_rowdot(delta, np.take(tables.ilum, ch[:, 1], axis=0)),
-                                    minlength=n_points)
-            refined = np.bincount(c_pt, minlength=n_points).astype(np.int32)
-            cut_size += refined
-            np.multiply(refined, 2, out=in_frontier)
-            # New frontier: the two children of every refined node, in point
-            # order. Written column by column (1-D strided loops) in blocks
-            # of _BLOCK parents, so that a block of records stays in cache
-            # while its columns are filled.
-            w = want.size
-            front = np.zeros((w, 2, _REC), np.float32)  # (zero pages: vis needs no write without lower bounds)
-            settled = np.empty((w, 2), bool)
-            ch_f = ch.view(np.float32)
-            lazy_thr = c_thr * _cuts.LAZY_FACTOR
-            for a in range(0, w, _BLOCK):
-                b = min(a + _BLOCK, w)
-                blk, blk_i = front[a:b], front[a:b].view(np.int32)
-                par, par_i = parent[a:b], parent_i[a:b]
-                # children's lazy depth if lazy: the parent's + 1, 0 when
-                # the parent is as deep as allowed or its bound is infinite
-                # (x inside its box: the inherited bound says nothing)
-                d_next = par_i[:, _LAZY] + 1
-                d_next *= (d_next <= _cuts.LAZY_DEPTH) & (par[:, _ERR] < np.inf)
-                d_next *= ch[a:b, 6]
-                for j in range(2):
-                    rec, rec_i = blk[:, j], blk_i[:, j]
-                    rec_i[:, _PT] = c_pt[a:b]
-                    rec_i[:, _NODE] = ch[a:b, j]
-                    rec[:, _MGV] = par[:, _MGV] if j == 0 else o_mgv[a:b]
-                    if c_vis is not None:
-                        rec_i[:, _VIS] = par_i[:, _VIS]
-                    # A child's bound is at most its parent's times the
-                    # intensity ratio (0 at leaves); only children that this
-                    # cannot settle are bounded exactly. (Not below a proven
-                    # node: its error is upper - lower bound.) (inf * 0 = nan
-                    # at a leaf: bounded exactly, to 0.)
-                    err = np.multiply(ch_f[a:b, 2 + j], par[:, _ERR], out=rec[:, _ERR])
-                    np.less_equal(err, c_thr[a:b], out=settled[a:b, j])
-                    # far above the threshold: refined next round on the
-                    # inherited bound (lazy depth > 0)
-                    np.multiply(err > lazy_thr[a:b], d_next, out=rec_i[:, _LAZY])
-            lazy = front.view(np.int32)[:, :, _LAZY]
-            if c_vis is not None:
-                settled &= ~c_vis[:, None]
-                lazy *= ~c_vis[:, None]  # (proven nodes: upper - lower bound, exactly)
-            # A point whose cut is now full (max_cut) is done: its children
-            # keep the inherited bound (an upper bound all the same, summed
-            # into the error-bound pass), as they are never refined again.
-            unsettled = ~settled
-            full = np.take(cut_size, c_pt) >= max_cut
-            if full.any():
-                unsettled &= ~full[:, None]
-            exact = np.flatnonzero(unsettled.reshape(-1) & (lazy.reshape(-1) == 0))
-            front = front.reshape(2 * w, _REC)
+            self.estimate += np.bincount(c_pt, weights=_rowdot(delta, np.take(self.tables.ilum, ch[:, 1], axis=0)),
+                                         minlength=n)
+            refined = np.bincount(c_pt, minlength=n).astype(np.int32)
+            self.cut_size += refined
+            np.multiply(refined, 2, out=self.in_frontier)
+            front, exact = self._children(parent, c_pt, c_thr, ch, o_mgv, c_vis)
+            self.front = front
             front_i = front.view(np.int32)
             f_pt, f_node, f_err = front_i[:, _PT], front_i[:, _NODE], front[:, _ERR]
         if exact.size:
             # (fancy indexing: np.take would first copy the strided columns whole)
-            f_err[exact] = error_bounds(forest, points, f_pt[exact], f_node[exact], timer)
-        if point_cell is not None:
-            apply_invisibility(f_err, visibility, point_cell[f_pt], f_node)
-        if full_visibility is not None:
+            f_err[exact] = error_bounds(self.forest, self.points, f_pt[exact], f_node[exact], timer)
+        self._invisible(f_err, f_pt, f_node)
+        if c_vis is not None:
             f_vis = front_i[:, _VIS] != 0
             if f_vis.any():
                 with timer("shaft_culling"):
                     v = np.flatnonzero(f_vis)
-                    f_err[v] = np.maximum(f_err[v] - full_visibility.lower_errors(forest, points, f_pt[v],
-                                                                                  f_node[v]), 0)
+                    f_err[v] = np.maximum(f_err[v] - self.full_visibility.lower_errors(
+                        self.forest, self.points, f_pt[v], f_node[v]), 0)
 
-    with timer("shading"):
-        # Final radiance from the final cut: sum of M*G*V * I over its nodes.
-        radiance, err_sum, indirect = parked.totals(forest.intensity,
-                                                    forest.group if forest.has_indirect else None)
-        light_groups = parked.group_totals(forest) if forest.n_light_groups else None
-    return CutResult(radiance, parked.live.copy(), stats_rays, err_sum, CutStats(timer.times), indirect,
-                     light_groups=light_groups)
+    def _children(self, parent, c_pt, c_thr, ch, o_mgv, c_vis):
+        """The new frontier (2W, _REC) records: the two children of every
+        refined node, in point order, with inherited bounds and lazy
+        depths; and the rows that need an exact bound. Written column by
+        column (1-D strided loops) in blocks of _BLOCK parents, so that a
+        block of records stays in cache while its columns are filled."""
+        parent_i = parent.view(np.int32)
+        w = parent.shape[0]
+        front = np.zeros((w, 2, _REC), np.float32)  # (zero pages: vis needs no write without lower bounds)
+        settled = np.empty((w, 2), bool)
+        ch_f = ch.view(np.float32)
+        lazy_thr = lazy_thresholds(c_thr)
+        for a in range(0, w, _BLOCK):
+            b = min(a + _BLOCK, w)
+            blk, blk_i = front[a:b], front[a:b].view(np.int32)
+            par, par_i = parent[a:b], parent_i[a:b]
+            d_next = lazy_depth_next(par_i[:, _LAZY], par[:, _ERR], ch[a:b, 6])
+            for j in range(2):
+                rec, rec_i = blk[:, j], blk_i[:, j]
+                rec_i[:, _PT] = c_pt[a:b]
+                rec_i[:, _NODE] = ch[a:b, j]
+                rec[:, _MGV] = par[:, _MGV] if j == 0 else o_mgv[a:b]
+                if c_vis is not None:
+                    rec_i[:, _VIS] = par_i[:, _VIS]
+                # A child's bound is at most its parent's times the
+                # intensity ratio (0 at leaves); only children that this
+                # cannot settle are bounded exactly. (Not below a proven
+                # node: its error is upper - lower bound.) (inf * 0 = nan
+                # at a leaf: bounded exactly, to 0.)
+                err = np.multiply(ch_f[a:b, 2 + j], par[:, _ERR], out=rec[:, _ERR])
+                np.less_equal(err, c_thr[a:b], out=settled[a:b, j])
+                # far above the threshold: refined next round on the
+                # inherited bound (lazy depth > 0)
+                np.multiply(err > lazy_thr[a:b], d_next, out=rec_i[:, _LAZY])
+        lazy = front.view(np.int32)[:, :, _LAZY]
+        if c_vis is not None:
+            settled &= ~c_vis[:, None]
+            lazy *= ~c_vis[:, None]  # (proven nodes: upper - lower bound, exactly)
+        # A point whose cut is now full (max_cut) is done: its children
+        # keep the inherited bound (an upper bound all the same, summed
+        # into the error-bound pass), as they are never refined again.
+        unsettled = ~settled
+        full = np.take(self.cut_size, c_pt) >= self.max_cut
+        if full.any():
+            unsettled &= ~full[:, None]
+        exact = np.flatnonzero(unsettled.reshape(-1) & (lazy.reshape(-1) == 0))
+        return front.reshape(2 * w, _REC), exact
+
+    def finish(self):
+        with self.timer("shading"):
+            # Final radiance from the final cut: sum of M*G*V * I over its nodes.
+            radiance, err_sum, indirect = self.parked.totals(self.forest.intensity,
+                                                             self.forest.group if self.forest.has_indirect else None)
+            light_groups = self.parked.group_totals(self.forest) if self.forest.n_light_groups else None
+        return CutResult(radiance, self.parked.live.copy(), self.stats_rays, err_sum, CutStats(self.timer.times),
+                         indirect, light_groups=light_groups)

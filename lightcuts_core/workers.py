@@ -123,73 +123,14 @@ def check_memory(size: int, setup: WorkerSetup) -> None:
 def shade_tile(points, xy, forest, scene, tracer, offset_scale, settings, visibility=None,
                full_visibility=None):
     """The CutResult of one tile's shading points (ShadingPoints) with pixel
-    coordinates xy (P,2): exactly (settings.reference), with coherent block
-    cuts (settings.block_cuts) or with a cut per point. Points with xy
-    (-1, -1) were reached through specular paths (specular.py): they are
-    not coherent with their pixel's neighbours and get a cut each, in the
-    same refinement (per-point cuts, the visibility grid and lower bounds as
-    set). The same function runs in the render's threads and in the worker
+    coordinates xy (P,2), by the strategy settings ask for
+    (refiners.refiner_name: exact, coherent block cuts or a cut per point;
+    points with xy (-1, -1), reached through specular paths, get a cut
+    each). The same function runs in the render's threads and in the worker
     processes."""
-    from .blockcuts import refine_block_cuts
-    from .lightcuts import refine_cuts
-    from .reference import reference_shade
-    if settings.reference:
-        return reference_shade(points, scene, tracer, offset_scale)
-    floor = float(settings.error_floor_luminance or 0.0)   # (the render sets it: error_floor.py)
-    if not settings.block_cuts:
-        return refine_cuts(points, forest, scene, tracer, settings.error, settings.max_cut, offset_scale,
-                           visibility=visibility, full_visibility=full_visibility, floor=floor)
-    xy = np.asarray(xy)
-    secondary = xy[:, 0] < 0 if len(xy) else np.zeros(0, bool)
-    if not secondary.any():
-        return _block_cuts(points, xy, forest, scene, tracer, offset_scale, settings, visibility)
-    primary = np.flatnonzero(~secondary)
-    secondary = np.flatnonzero(secondary)
-    res_p = _block_cuts(points.take(primary), xy[primary], forest, scene, tracer, offset_scale, settings,
-                        visibility)
-    res_s = refine_cuts(points.take(secondary), forest, scene, tracer, settings.error, settings.max_cut,
-                        offset_scale, visibility=visibility, full_visibility=full_visibility, floor=floor)
-    return _merge(len(points), (primary, res_p), (secondary, res_s))
-
-
-def _block_cuts(points, xy, forest, scene, tracer, offset_scale, settings, visibility):
-    from .blockcuts import refine_block_cuts
-    return refine_block_cuts(points, xy, forest, scene, tracer, settings.error, settings.max_cut,
-                             offset_scale, block_size=settings.block_size,
-                             split_cut=settings.block_split_cut, visibility=visibility,
-                             coherence=settings.block_coherence,
-                             floor=float(settings.error_floor_luminance or 0.0))
-
-
-def _merge(n, *parts):
-    """One CutResult of n points from (rows, CutResult) parts; the block
-    size of the points with cuts of their own is 1."""
-    from .cuts import CutResult, CutStats
-    radiance = np.zeros((n, 3))
-    cut = np.zeros(n, np.int32)
-    rays = np.zeros(n, np.int32)
-    err = np.zeros(n)
-    indirect = None
-    light_groups = None
-    blocks = np.ones(n)
-    stats = CutStats()
-    for rows, res in parts:
-        radiance[rows] = res.radiance
-        cut[rows] = res.cut_size
-        rays[rows] = res.shadow_rays
-        err[rows] = res.error_bound
-        if res.indirect is not None:
-            if indirect is None:
-                indirect = np.zeros((n, 3))
-            indirect[rows] = res.indirect
-        if res.light_groups is not None:
-            if light_groups is None:
-                light_groups = np.zeros((n,) + res.light_groups.shape[1:])
-            light_groups[rows] = res.light_groups
-        if res.block_size is not None:
-            blocks[rows] = res.block_size
-        stats = stats + res.stats
-    return CutResult(radiance, cut, rays, err, stats, indirect, blocks, light_groups=light_groups)
+    from .refiners import create_refiner, refiner_name
+    setup = WorkerSetup(scene, forest, visibility, full_visibility, offset_scale)
+    return create_refiner(refiner_name(settings), settings).shade(points, xy, setup, tracer)
 
 
 def worker_command() -> list:

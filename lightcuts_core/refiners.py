@@ -1,0 +1,164 @@
+"""The cut strategies behind one small interface, chosen once by name (the
+pattern of pbrt-v4's light samplers: one interface, interchangeable
+strategies, a `Create` factory by name).
+
+A refiner shades one tile's shading points:
+
+    refiner = create_refiner(refiner_name(settings), settings)
+    result = refiner.shade(points, xy, setup, tracer)      # a cuts.CutResult
+
+points: the tile's ShadingPoints (P); xy (P,2) int their pixels, (-1, -1)
+for points reached through specular paths (specular.py); setup: what every
+tile of a render shares (workers.WorkerSetup: scene, light forest,
+visibility grid, FullVisibility, shadow offset); tracer: this thread's or
+process's raytrace.Tracer. A refiner holds only its settings (small, sent
+to worker processes once per render inside the set-up).
+
+Strategies (REFINERS):
+- "exact": every light, one shadow ray each (reference.py; Walter et al.
+  2005, eq. 1). Error bound 0.
+- "pixel": a cut per shading point (lightcuts.PointCuts; Walter et al.
+  2005, sec. 4), with the visibility grid and lower bounds (De Bodt &
+  Dutre 2008, sec. 3.1) when the set-up holds them.
+- "block": coherent block cuts (blockcuts.BlockCuts; De Bodt & Dutre 2008,
+  sec. 3.2) for camera hits; points reached through specular paths are not
+  coherent with their pixel's neighbours and get a cut each ("pixel") in
+  the same tile.
+Both cut strategies run the one skeleton of cuts.CutRefinement.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Protocol
+
+import numpy as np
+
+
+class Refiner(Protocol):
+    name: str
+
+    def shade(self, points, xy, setup, tracer):
+        """The CutResult of a tile's points (see the module docstring)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class ExactRefiner:
+    """Every light at every point (the exact reference)."""
+
+    name = "exact"
+
+    @classmethod
+    def from_settings(cls, settings) -> "ExactRefiner":
+        return cls()
+
+    def shade(self, points, xy, setup, tracer):
+        from .reference import reference_shade
+        return reference_shade(points, setup.scene, tracer, setup.offset_scale)
+
+
+@dataclasses.dataclass(frozen=True)
+class PixelRefiner:
+    """A cut per point: error (relative), max_cut (nodes), floor (the
+    threshold's absolute floor, luminance; error_floor.py)."""
+
+    error: float = 0.02
+    max_cut: int = 1000
+    floor: float = 0.0
+    name = "pixel"
+
+    @classmethod
+    def from_settings(cls, settings) -> "PixelRefiner":
+        return cls(settings.error, settings.max_cut, float(settings.error_floor_luminance or 0.0))
+
+    def shade(self, points, xy, setup, tracer):
+        from .lightcuts import refine_cuts
+        return refine_cuts(points, setup.forest, setup.scene, tracer, self.error, self.max_cut, setup.offset_scale,
+                           visibility=setup.visibility, full_visibility=setup.full_visibility, floor=self.floor)
+
+
+@dataclasses.dataclass(frozen=True)
+class BlockRefiner:
+    """Coherent block cuts: as PixelRefiner, plus block_size (pixels, a
+    power of two), split_cut (nodes) and coherence (RenderSettings.block_*)."""
+
+    error: float = 0.02
+    max_cut: int = 1000
+    floor: float = 0.0
+    block_size: int = 4
+    split_cut: int = 1000
+    coherence: float = 0.8
+    name = "block"
+
+    @classmethod
+    def from_settings(cls, settings) -> "BlockRefiner":
+        return cls(settings.error, settings.max_cut, float(settings.error_floor_luminance or 0.0),
+                   settings.block_size, settings.block_split_cut, settings.block_coherence)
+
+    def _blocks(self, points, xy, setup, tracer):
+        from .blockcuts import refine_block_cuts
+        return refine_block_cuts(points, xy, setup.forest, setup.scene, tracer, self.error, self.max_cut,
+                                 setup.offset_scale, block_size=self.block_size, split_cut=self.split_cut,
+                                 visibility=setup.visibility, coherence=self.coherence, floor=self.floor)
+
+    def shade(self, points, xy, setup, tracer):
+        xy = np.asarray(xy)
+        secondary = xy[:, 0] < 0 if len(xy) else np.zeros(0, bool)
+        if not secondary.any():
+            return self._blocks(points, xy, setup, tracer)
+        primary = np.flatnonzero(~secondary)
+        secondary = np.flatnonzero(secondary)
+        res_p = self._blocks(points.take(primary), xy[primary], setup, tracer)
+        res_s = PixelRefiner(self.error, self.max_cut, self.floor).shade(points.take(secondary), None, setup, tracer)
+        return merge_results(len(points), (primary, res_p), (secondary, res_s))
+
+
+REFINERS = {cls.name: cls for cls in (ExactRefiner, PixelRefiner, BlockRefiner)}
+
+
+def refiner_name(settings) -> str:
+    """The strategy a render's settings ask for (RenderSettings, resolved:
+    lower bounds have already turned block cuts off)."""
+    if settings.reference:
+        return "exact"
+    return "block" if settings.block_cuts else "pixel"
+
+
+def create_refiner(name: str, settings) -> Refiner:
+    """The refiner `name` (REFINERS) with its parameters from `settings`."""
+    try:
+        cls = REFINERS[name]
+    except KeyError:
+        raise ValueError(f"unknown cut strategy {name!r} (one of {', '.join(sorted(REFINERS))})") from None
+    return cls.from_settings(settings)
+
+
+def merge_results(n, *parts):
+    """One CutResult of n points from (rows, CutResult) parts; the block
+    size of the points with cuts of their own is 1."""
+    from .cuts import CutResult, CutStats
+    radiance = np.zeros((n, 3))
+    cut = np.zeros(n, np.int32)
+    rays = np.zeros(n, np.int32)
+    err = np.zeros(n)
+    indirect = None
+    light_groups = None
+    blocks = np.ones(n)
+    stats = CutStats()
+    for rows, res in parts:
+        radiance[rows] = res.radiance
+        cut[rows] = res.cut_size
+        rays[rows] = res.shadow_rays
+        err[rows] = res.error_bound
+        if res.indirect is not None:
+            if indirect is None:
+                indirect = np.zeros((n, 3))
+            indirect[rows] = res.indirect
+        if res.light_groups is not None:
+            if light_groups is None:
+                light_groups = np.zeros((n,) + res.light_groups.shape[1:])
+            light_groups[rows] = res.light_groups
+        if res.block_size is not None:
+            blocks[rows] = res.block_size
+        stats = stats + res.stats
+    return CutResult(radiance, cut, rays, err, stats, indirect, blocks, light_groups=light_groups)
