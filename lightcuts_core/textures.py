@@ -59,6 +59,14 @@ class ImageTexture:
             self.levels = build_pyramid(self.pixels)
         return self.levels
 
+    def packed(self) -> "PackedPyramid":
+        """The pyramid's levels in one array (built with the pyramid)."""
+        packed = self.__dict__.get("_packed")
+        if packed is None:
+            packed = PackedPyramid.of(self.pyramid())
+            self.__dict__["_packed"] = packed
+        return packed
+
     def __getstate__(self):
         # the pyramid is rebuilt where it is needed, not pickled
         return {"name": self.name, "pixels": self.pixels, "srgb": self.srgb, "levels": []}
@@ -95,9 +103,30 @@ def build_pyramid(pixels: np.ndarray) -> list:
     return levels
 
 
-def _wrap(i: np.ndarray, n: int, extension: str) -> tuple[np.ndarray, np.ndarray | None]:
+@dataclasses.dataclass
+class PackedPyramid:
+    """Every mip level's texels in one (sum of H_k W_k, 4) float32 array, so
+    that one gather serves points at different levels: level k's texel
+    (x, y) is row offset[k] + y width[k] + x."""
+
+    flat: np.ndarray       # (N,4) float32
+    offset: np.ndarray     # (L,) int64 first row of each level
+    width: np.ndarray      # (L,) int64
+    height: np.ndarray     # (L,) int64
+
+    @staticmethod
+    def of(levels: list) -> "PackedPyramid":
+        sizes = [lv.shape[0] * lv.shape[1] for lv in levels]
+        return PackedPyramid(
+            flat=np.ascontiguousarray(np.concatenate([lv.reshape(-1, 4) for lv in levels]), np.float32),
+            offset=np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64),
+            width=np.array([lv.shape[1] for lv in levels], np.int64),
+            height=np.array([lv.shape[0] for lv in levels], np.int64))
+
+
+def _wrap(i: np.ndarray, n, extension: str) -> tuple[np.ndarray, np.ndarray | None]:
     """Texel indices i (any int array) -> valid indices in [0, n) and, for
-    CLIP, a mask of the texels inside."""
+    CLIP, a mask of the texels inside; n an int or an array like i."""
     if extension == "REPEAT":
         return np.mod(i, n), None
     if extension == "MIRROR":
@@ -109,16 +138,21 @@ def _wrap(i: np.ndarray, n: int, extension: str) -> tuple[np.ndarray, np.ndarray
 
 
 def _lookup_level(img: np.ndarray, u: np.ndarray, v: np.ndarray, interpolation: str,
-                  extension: str) -> np.ndarray:
-    """(P,4) lookups of one level at texture coordinates u, v (P,) float64."""
-    h, w = img.shape[:2]
-    flat = img.reshape(-1, 4)
+                  extension: str, size=None, offset=0) -> np.ndarray:
+    """(P,4) lookups of one level at texture coordinates u, v (P,) float64.
+    img (H,W,4) one level, or with ``size`` = (w (P,), h (P,)) int64 and
+    ``offset`` (P,) the PackedPyramid.flat rows of each point's own level."""
+    if size is None:
+        h, w = img.shape[:2]
+        flat = img.reshape(-1, 4)
+    else:
+        (w, h), flat = size, img
     x = u * w
     y = v * h
     if interpolation == "Closest":
         ix, inx = _wrap(np.floor(x).astype(np.int64), w, extension)
         iy, iny = _wrap(np.floor(y).astype(np.int64), h, extension)
-        out = np.take(flat, iy * w + ix, axis=0)
+        out = np.take(flat, iy * w + ix + offset, axis=0)
         if inx is not None:
             out = out * (inx & iny)[:, None]
         return out
@@ -135,10 +169,12 @@ def _lookup_level(img: np.ndarray, u: np.ndarray, v: np.ndarray, interpolation: 
     ix1, inx1 = _wrap(x0 + 1, w, extension)
     iy0, iny0 = _wrap(y0, h, extension)
     iy1, iny1 = _wrap(y0 + 1, h, extension)
-    c00 = np.take(flat, iy0 * w + ix0, axis=0)
-    c10 = np.take(flat, iy0 * w + ix1, axis=0)
-    c01 = np.take(flat, iy1 * w + ix0, axis=0)
-    c11 = np.take(flat, iy1 * w + ix1, axis=0)
+    row0 = iy0 * w + offset
+    row1 = iy1 * w + offset
+    c00 = np.take(flat, row0 + ix0, axis=0)
+    c10 = np.take(flat, row0 + ix1, axis=0)
+    c01 = np.take(flat, row1 + ix0, axis=0)
+    c11 = np.take(flat, row1 + ix1, axis=0)
     if inx0 is not None:
         c00 = c00 * (inx0 & iny0)[:, None]
         c10 = c10 * (inx1 & iny0)[:, None]
@@ -167,22 +203,25 @@ def lookup(tex: ImageTexture, uv: np.ndarray, footprint: np.ndarray | None = Non
     if fp is None or size == 1 or not np.any(fp > 1.0):
         out = _lookup_level(tex.pixels, u, v, interpolation, extension)
     else:
-        levels = tex.pyramid()
+        pyr = tex.packed()
+        n_levels = pyr.width.shape[0]
         level = np.log2(np.maximum(fp, 1.0))           # 0 when magnified (footprint < 1 texel)
-        level = np.clip(level, 0, len(levels) - 1)
+        level = np.clip(level, 0, n_levels - 1)
         lo = np.floor(level).astype(np.int64)
         frac = (level - lo).astype(np.float32)
-        out = np.empty((p, 4), np.float32)
-        for k in np.unique(lo):                          # one gather per mip level used
-            rows = np.flatnonzero(lo == k)
-            a = _lookup_level(levels[k], u[rows], v[rows], interpolation, extension)
-            f = frac[rows]
-            blend = f > 0
-            if k + 1 < len(levels) and blend.any():
-                b_rows = rows[blend]
-                b = _lookup_level(levels[k + 1], u[b_rows], v[b_rows], interpolation, extension)
-                a[blend] += (b - a[blend]) * f[blend, None]
-            out[rows] = a
+        # every point at its own level lo in one gather (PackedPyramid), then
+        # level lo + 1 for the points between two levels (trilinear):
+        # a + (b - a) f
+        out = _lookup_level(pyr.flat, u, v, interpolation, extension,
+                            (np.take(pyr.width, lo), np.take(pyr.height, lo)), np.take(pyr.offset, lo))
+        b_rows = np.flatnonzero(frac > 0)                # (lo + 1 exists: level < n_levels - 1 there)
+        if b_rows.size:
+            hi = lo[b_rows] + 1
+            b = _lookup_level(pyr.flat, u[b_rows], v[b_rows], interpolation, extension,
+                              (np.take(pyr.width, hi), np.take(pyr.height, hi)), np.take(pyr.offset, hi))
+            a = out[b_rows]
+            a += (b - a) * frac[b_rows, None]
+            out[b_rows] = a
     if bad.any():
         out[bad] = 0.0
     if tex.srgb:

@@ -60,6 +60,33 @@ def test_mip_levels_average_a_minified_texture():
     assert build_pyramid(np.ones((3, 5, 4), np.float32))[-1].shape == (1, 1, 4)
 
 
+@pytest.mark.parametrize("ext", ["REPEAT", "EXTEND", "CLIP", "MIRROR"])
+@pytest.mark.parametrize("interpolation", ["Linear", "Closest"])
+def test_trilinear_lookup_equals_its_levels_blended(ext, interpolation):
+    """The one-gather trilinear lookup (every point at its own level of the
+    packed pyramid) gives exactly the two levels' own lookups blended,
+    a + (b - a) f, for a non-square texture with odd sizes."""
+    from lightcuts_core.textures import _lookup_level
+    rng = np.random.default_rng(3)
+    tex = ImageTexture("t", rng.random((37, 300, 4)).astype(np.float32))
+    uv = rng.uniform(-2, 3, (5000, 2))
+    footprint = np.exp(rng.uniform(math.log(1e-4), math.log(4.0), 5000))
+    got = lookup(tex, uv, footprint, interpolation, ext)
+    levels = build_pyramid(tex.pixels)
+    level = np.clip(np.log2(np.maximum(footprint * 300, 1.0)), 0, len(levels) - 1)
+    lo = np.floor(level).astype(int)
+    frac = (level - lo).astype(np.float32)
+    want = np.empty_like(got)
+    for i in range(0, 5000, 97):          # a sample of points, one level pair each
+        a = _lookup_level(levels[lo[i]], uv[i:i + 1, 0], uv[i:i + 1, 1], interpolation, ext)
+        if frac[i] > 0:
+            b = _lookup_level(levels[lo[i] + 1], uv[i:i + 1, 0], uv[i:i + 1, 1], interpolation, ext)
+            a = a + (b - a) * frac[i]
+        want[i] = a[0]
+    assert np.array_equal(got[::97], want[::97])
+    assert len(np.unique(lo)) >= 6       # the points span many levels
+
+
 def test_srgb_texture_converts_after_interpolation():
     px = np.zeros((1, 2, 4), np.float32)
     px[0, 1, :3] = 1.0
