@@ -116,7 +116,7 @@ def box(name, lo, hi, material, uv_scale=1.0):
     return mesh(name, v, f, material, uv_scale)
 
 
-def mesh(name, verts, faces, material, uv_scale=1.0, flip=False):
+def mesh(name, verts, faces, material, uv_scale=1.0, flip=False, uv_offset=(0.0, 0.0)):
     me = bpy.data.meshes.new(name)
     me.from_pydata(verts, [], [tuple(reversed(q)) for q in faces] if flip else faces)
     me.validate()
@@ -130,7 +130,7 @@ def mesh(name, verts, faces, material, uv_scale=1.0, flip=False):
         fn[poly.loop_start:poly.loop_start + poly.loop_total] = np.abs(poly.normal)
     axis = np.argmax(fn, axis=1)
     keep = np.array([[1, 2], [0, 2], [0, 1]])[axis]
-    uvs = np.take_along_axis(co, keep, axis=1) * uv_scale
+    uvs = np.take_along_axis(co, keep, axis=1) * np.asarray(uv_scale) + np.asarray(uv_offset)
     uv.uv.foreach_set("vector", uvs.astype(np.float32).ravel())
     me.materials.append(material)
     ob = bpy.data.objects.new(name, me)
@@ -252,7 +252,11 @@ def build(out_path):
     box("TVBody", (2.3, D - 0.12, 1.0), (3.9, D - 0.04, 1.95), dark)
     mesh("TVScreen", [(2.35, D - 0.121, 1.05), (3.85, D - 0.121, 1.05), (3.85, D - 0.121, 1.9),
                       (2.35, D - 0.121, 1.9)], [(0, 1, 2, 3)], screen, uv_scale=1 / 1.5, flip=True)
-    box("Rug", (1.5, 1.2, 0.0), (4.5, 3.6, 0.01), rug)
+    # one quad whose UVs span [0, 1]: its Noise is baked over them (a box's
+    # six faces in metres overlapped outside [0, 1] and baked nothing: the
+    # rug rendered as the ramp's first colour)
+    mesh("Rug", [(1.5, 1.2, 0.01), (4.5, 1.2, 0.01), (4.5, 3.6, 0.01), (1.5, 3.6, 0.01)], [(0, 1, 2, 3)], rug,
+         uv_scale=(1 / 3.0, 1 / 2.4), uv_offset=(-0.5, -0.5))
     box("SofaSeat", (1.6, 0.4, 0.0), (4.4, 1.2, 0.45), fabric)
     box("SofaBack", (1.6, 0.2, 0.0), (4.4, 0.4, 0.9), fabric)
     box("TableTop", (2.4, 2.0, 0.4), (3.6, 2.8, 0.45), floor)
