@@ -68,8 +68,13 @@ def scaling(args):
             scene.mat_specular = np.concatenate([scene.mat_specular, np.full((1, 3), 0.9, np.float32)])
             scene.mat_exponent = np.concatenate([scene.mat_exponent, np.float32([1e4])])
             scene.mat_names = tuple(scene.mat_names) + ("mirror",)
-            for name in ("mat_alpha", "mat_emission", "mat_transmission", "mat_ior"):
-                setattr(scene, name, None)
+            for name in ("mat_alpha", "mat_emission", "mat_transmission", "mat_ior",
+                         "mat_transmission_reflection"):
+                setattr(scene, name, None)      # (their defaults: one row per material)
+            if scene.mat_pass_index is not None:
+                scene.mat_pass_index = np.concatenate([scene.mat_pass_index, np.zeros(1, np.int32)])
+            if scene.mat_program:
+                scene.mat_program = tuple(scene.mat_program) + ("",)
             scene.validate()
         renderer = Renderer(scene, threads=args.threads)
         settings = RenderSettings(threads=args.threads, visibility_grid=False)
@@ -94,6 +99,9 @@ def scaling(args):
 
 
 def conference(args):
+    # not tools/bench itself (python puts a script's folder first): its
+    # cycles.py would shadow Blender's Cycles add-on (no scene.cycles)
+    sys.path[:] = [p for p in sys.path if os.path.abspath(p or ".") != HERE]
     sys.path[:0] = [ROOT, os.path.join(ROOT, "tests", "addon")]
     import bpy
     import specular_scenes

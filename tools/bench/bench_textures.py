@@ -110,14 +110,14 @@ def timed_render(scene, settings, repeat):
             import lightcuts_core.render as render_module
             render_module.evaluate_surface = counted
             try:
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 result = renderer.render(settings)
-                elapsed = time.perf_counter() - t0
+                elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
             finally:
                 render_module.evaluate_surface = original
             if best is None or elapsed < best:
-                best, spent = elapsed, clock[0]
-        return best, spent, result
+                best, spent, best_cpu = elapsed, clock[0], cpu
+        return best, spent, result, best_cpu
     finally:
         renderer.close()
 
@@ -133,20 +133,28 @@ def main(argv=None):
     plain = testscenes.room_with_point_lights(args.lights, args.width, args.height)
     tex = textured(testscenes.room_with_point_lights(args.lights, args.width, args.height))
     # interleaved (plain, textured, plain, ...): the machine's load drifts
-    best = {}
+    best, cpus = {}, {"plain": [], "textured": []}
     for _ in range(args.repeat):
         for name, scene in (("plain", plain), ("textured", tex)):
-            t, spent, result = timed_render(scene, settings, 1)
+            t, spent, result, cpu = timed_render(scene, settings, 1)
+            cpus[name].append(cpu)
             if name not in best or t < best[name][0]:
                 best[name] = (t, spent, result)
     t_plain, s_plain, r_plain = best["plain"]
     t_tex, s_tex, r_tex = best["textured"]
     overhead = (t_tex - t_plain) / t_plain
+    c_plain, c_tex = min(cpus["plain"]), min(cpus["textured"])
     print(f"{args.width}x{args.height}, {args.lights} lights: plain colours {t_plain:.2f} s "
           f"(surfaces {s_plain:.3f} s), textured + normal-mapped + nodes {t_tex:.2f} s "
           f"(surfaces {s_tex:.3f} s, {100 * s_tex / t_tex:.1f}% of the render); "
           f"overhead {100 * overhead:+.1f}% (target <= 15%); cut mean {r_plain.stats.cut_mean:.1f} vs "
-          f"{r_tex.stats.cut_mean:.1f}")
+          f"{r_tex.stats.cut_mean:.1f}, shadow rays/px {r_plain.stats.shadow_rays_per_pixel:.1f} vs "
+          f"{r_tex.stats.shadow_rays_per_pixel:.1f}")
+    print(f"process CPU (both threads; steadier than wall time on a shared machine), best of "
+          f"{args.repeat}: plain {c_plain:.2f} s, textured {c_tex:.2f} s, overhead "
+          f"{100 * (c_tex - c_plain) / c_plain:+.1f}%; every run: plain "
+          + ", ".join(f"{c:.2f}" for c in cpus["plain"]) + "; textured "
+          + ", ".join(f"{c:.2f}" for c in cpus["textured"]))
 
 
 if __name__ == "__main__":
