@@ -6,7 +6,7 @@ STAMP := $(VENV)/.deps-stamp
 OUT := out
 
 .PHONY: venv test render render-core bench bench-extensions bench-bounds bench-indirect bench-workers \
-	bench-shafts bench-visgrid bench-lighttree bench-cycles bench-gi bench-export bench-viewport bench-preview bench-dof bench-textures bench-cluster extension cluster check-images test-matrix clean
+	bench-shafts bench-visgrid bench-lighttree bench-cycles bench-gi bench-export bench-viewport bench-preview bench-dof bench-lightsets bench-textures bench-cluster extension cluster check-images test-matrix clean
 
 venv: $(STAMP)
 
@@ -74,6 +74,9 @@ bench-preview: $(STAMP)          # material and light previews through the engin
 
 bench-dof: $(STAMP)              # depth of field's cost per sample
 	$(PY) tools/bench/bench_dof.py
+
+bench-lightsets: $(STAMP)        # light sets' cost (split trees, linking, groups, shadow rules)
+	$(PY) tools/bench/bench_lightsets.py
 
 bench-textures: $(STAMP)         # per-hit materials' (textures, normal maps) cost
 	$(PY) tools/bench/bench_textures.py
