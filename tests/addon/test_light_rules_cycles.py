@@ -44,7 +44,7 @@ def render(scene):
     return record
 
 
-@pytest.mark.parametrize("name", ["visibility", "linking", "lobes"])
+@pytest.mark.parametrize("name", ["visibility", "linking", "lobes", "lobes_glossy"])
 def test_light_rules_match_cycles(addon, name):
     scene = light_rule_scenes.build(name)
     record = render(scene)

@@ -15,6 +15,8 @@ BoxB; PointWarm, PointExposure, PointTemperature) with
   every light's Ray Visibility > Glossy off (the floor shows no highlight)
   and PointExposure's Diffuse off (it lights nothing: every surface is
   diffuse but the floor's lobe it does not light);
+- ``lobes_glossy``: the same Principled floor, every light's Ray
+  Visibility > Diffuse off (only the floor's glossy lobe is lit);
 - ``holdout``: BoxA a holdout (transparent and black where seen; it
   still casts its shadows), BoxB in a collection set to Holdout in the view
   layer;
@@ -36,7 +38,7 @@ sys.path.insert(0, os.path.join(HERE, "..", "addon"))
 
 import matched_scenes  # noqa: E402
 
-NAMES = ("visibility", "linking", "lobes", "holdout", "groups")
+NAMES = ("visibility", "linking", "lobes", "lobes_glossy", "holdout", "groups")
 GROUPS = {"warm": ("PointWarm",), "cool": ("PointExposure", "PointTemperature")}
 
 
@@ -68,7 +70,7 @@ def build(name: str):
         scene.collection.children.link(coll)
         coll.objects.link(obs["BoxB"])
         bpy.context.view_layer.layer_collection.children["Masked"].holdout = True
-    elif name == "lobes":
+    elif name in ("lobes", "lobes_glossy"):
         nt = bpy.data.materials["Floor"].node_tree
         out = next(n for n in nt.nodes if n.bl_idname == "ShaderNodeOutputMaterial")
         bsdf = nt.nodes.new("ShaderNodeBsdfPrincipled")
@@ -76,8 +78,12 @@ def build(name: str):
         bsdf.inputs["Roughness"].default_value = 0.35
         nt.links.new(bsdf.outputs[0], out.inputs["Surface"])
         for light in ("PointWarm", "PointExposure", "PointTemperature"):
-            obs[light].visible_glossy = False
-        obs["PointExposure"].visible_diffuse = False
+            if name == "lobes":
+                obs[light].visible_glossy = False
+            else:
+                obs[light].visible_diffuse = False
+        if name == "lobes":
+            obs["PointExposure"].visible_diffuse = False
     else:
         layer = bpy.context.view_layer
         for group, lights in GROUPS.items():
