@@ -114,20 +114,30 @@ class SurfaceSample:
 # point-sampled lights would show as dots in them (Walter et al. 2005 leave
 # such lobes to other methods). n = 2 / roughness^4 - 2: roughness <= ~0.14.
 MIRROR_EXPONENT = 5000.0
-# GGX lobes this smooth or smoother are delta mirrors (roughness <= 0.14,
-# a2 = roughness^4; the Phong threshold's roughness).
-MIRROR_ROUGHNESS = 0.1414
+# GGX lobes this smooth or smoother are delta mirrors (a2 = roughness^4).
+# Measured against Cycles on a metal plate reflecting an area light and the
+# lit room (tools/bench/bench_mirror_threshold.py, docs/MATERIALS.md): as a
+# mirror the plate's error grows with roughness (0.67% at 0.02, 6.7% at
+# 0.085, 9.3% at 0.1, 13.6% at 0.12), as a GGX lobe shaded by the lights it
+# stays near 9% (the lit surroundings it reflects are missing) and shows the
+# area light's samples as spikes below 0.07; they cross at ~0.097. The
+# conference room's roughness-0.1 dielectrics (tables, wood, trim) are
+# closer to Cycles as mirrors (the room 2.04% against 2.40% as GGX): 0.105.
+MIRROR_ROUGHNESS = 0.105
 
 
 def near_specular_to_mirror(sample: SurfaceSample, min_exponent: float = MIRROR_EXPONENT,
                             direction: np.ndarray | None = None,
-                            mirror_roughness: float = MIRROR_ROUGHNESS) -> SurfaceSample:
+                            mirror_roughness: float | None = None) -> SurfaceSample:
     """Move Phong lobes of exponent >= min_exponent into the mirror weight
     (rho_s of a normalised Phong lobe is its albedo about the mirror
     direction), and GGX lobes of roughness <= mirror_roughness (their
     weight: the Fresnel factor F(mu_o) at the view, ``direction`` (P,3) the
     incoming rays): the renderer continues them as reflection rays, and no
-    light shades them. Modifies and returns ``sample``."""
+    light shades them (mirror_roughness None: MIRROR_ROUGHNESS). Modifies
+    and returns ``sample``."""
+    if mirror_roughness is None:
+        mirror_roughness = MIRROR_ROUGHNESS
     if sample.ggx is not None and direction is not None:
         smooth = (sample.ggx[:, 0] > 0) & (sample.ggx[:, 0] <= np.float32(mirror_roughness) ** 4)
         if smooth.any():

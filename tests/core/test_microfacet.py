@@ -5,7 +5,7 @@
 - the multiscatter weight makes a white lobe conserve energy (a furnace);
 - the bounds (bounds.upper_bound_mg / error_bound and the block bounds) are
   >= the exact M*G of every light of a node, over many random GGX points
-  (dielectric, metal and constant Fresnel, roughness 0.14..1, grazing
+  (dielectric, metal and constant Fresnel, roughness 0.05..1, grazing
   views), boxes and directions, widened sky lobes included;
 - Lightcuts at error 0 equals the exact reference on a room of GGX
   materials (per-pixel and block cuts).
@@ -39,8 +39,8 @@ def ggx_points(rng, p, far=False):
     wo /= np.linalg.norm(wo, axis=1, keepdims=True)
     kind = rng.integers(0, 4, p)                       # 0 diffuse only, 1 dielectric, 2 metal, 3 constant
     diffuse = rng.random((p, 3)) * (rng.random(p) < 0.7)[:, None]
-    rough = rng.uniform(0.14, 1.0, p)
-    rough[rng.random(p) < 0.1] = 0.1414
+    rough = rng.uniform(0.1, 1.0, p)
+    rough[rng.random(p) < 0.1] = 0.05      # below surface.MIRROR_ROUGHNESS: a mirror in a render, the bound still holds
     ggx = np.zeros((p, 14), np.float32)
     ggx[:, 0] = np.where(kind > 0, rough ** 4, 0)
     ggx[:, 1] = rng.uniform(1.1, 2.6, p)
@@ -88,7 +88,9 @@ def test_ggx_matches_the_microfacet_brdf():
     near = rng.random(20000) < 0.5
     r = pts.mirror + 0.05 * rng.normal(size=(20000, 3))
     wi[near] = (r / np.linalg.norm(r, axis=1, keepdims=True))[near]
-    g = pts.ggx_lobe
+    # (the lobes a render shades: roughness >= surface.MIRROR_ROUGHNESS; the
+    # sharper ones are mirrors, their float32 peak is looser than 2e-3)
+    g = pts.ggx_lobe & (pts.ggx[:, 0] >= np.float32(0.1) ** 4)
     t = ggx_table(pts)[g]
     ci = np.maximum(np.sum(pts.normal[g] * wi[g], 1), 0).astype(np.float32)
     got = ggx_mg(t, pts.normal[g], pts.wo[g], wi[g, 0].copy(), wi[g, 1].copy(), wi[g, 2].copy(), ci)
@@ -101,6 +103,7 @@ def test_ggx_matches_the_microfacet_brdf():
     mg, _, _ = eval_mg("directional", pts, None, {"directional_direction": wi}, np.arange(20000))
     diff = pts.diffuse / np.pi * np.maximum(np.sum(pts.normal * wi, 1), 0)[:, None]
     np.testing.assert_allclose(mg[g], diff[g] + got, rtol=1e-5, atol=1e-7)
+    assert g.sum() > 0.6 * len(pts)
 
 
 @pytest.mark.parametrize("rough", [0.2, 0.5, 1.0])

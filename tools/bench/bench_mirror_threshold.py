@@ -1,0 +1,147 @@
+"""The near-specular threshold of GGX lobes against Cycles (issue 13, item 4).
+
+    .venv/bin/python tools/bench/bench_mirror_threshold.py [--roughness 0.02 0.05 ...]
+        [--thresholds 0 0.095 0.1414] [--samples 1024] [--ref-dir /tmp/lightcuts_mirror_refs]
+
+The specular matched scene ``metal`` (tests/addon/specular_scenes.py: a
+Principled metal plate reflecting the area light, the point light and the
+lit wall) with its plate's roughness set to each --roughness, rendered by
+Cycles (direct light plus specular bounces, pixel-centre sampling;
+--samples, cached in --ref-dir) and by the Lightcuts engine with
+lightcuts_core.surface.MIRROR_ROUGHNESS at each --thresholds (a GGX lobe of
+roughness <= the threshold is a delta mirror: the specular paths reflect
+what it faces, the area light's shape included; above it the lobe is shaded
+by the lights, the area light as its stratified samples). Prints, per
+(roughness, threshold), the mean relative luminance error and bias (pixels
+above 1% of the mean), the mean over the plate's pixels and how many
+of them the engine renders black (0) where Cycles does not, and the
+brightest pixel against Cycles' (spikes: an area light's samples
+seen as dots in a sharp lobe). Worker processes are off (the threshold is
+set in this process).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.normpath(os.path.join(HERE, "..", ".."))
+# (not this folder: its cycles.py would hide Blender's Cycles add-on)
+sys.path[:] = [p for p in sys.path if os.path.abspath(p or ".") != HERE]
+sys.path[:0] = [ROOT, os.path.join(ROOT, "tests", "addon"), os.path.join(ROOT, "tests", "data")]
+
+LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
+
+
+def _scene(rough):
+    import bpy
+    import specular_scenes
+    scene = specular_scenes.build_scene("metal")
+    node = next(n for n in bpy.data.materials["Metal"].node_tree.nodes if n.bl_idname == "ShaderNodeBsdfPrincipled")
+    node.inputs["Roughness"].default_value = rough
+    return scene
+
+
+def _cycles(rough, samples, path):
+    import bpy
+    import specular_scenes
+    from tools.bench.cycles_reference import read_rgb, write_rgb
+    if os.path.exists(path):
+        return read_rgb(path)
+    images = []
+    for seed in (1, 2):
+        scene = _scene(rough)
+        specular_scenes.cycles_settings_specular(scene, samples // 2, seed)
+        scene.render.filepath = path + f".seed{seed}.exr"
+        bpy.ops.render.render(write_still=True)
+        images.append(read_rgb(scene.render.filepath))
+    ref = 0.5 * (images[0] + images[1])
+    write_rgb(path, ref, {"lightcuts:samples": samples})
+    return ref
+
+
+def _lightcuts(rough, threshold, out):
+    import bpy
+    from lightcuts_core import surface
+    from tools.bench.cycles_reference import read_rgb
+    surface.MIRROR_ROUGHNESS = threshold
+    scene = _scene(rough)
+    scene.render.engine = "LIGHTCUTS"
+    p = scene.lightcuts
+    p.spp, p.light_budget, p.seed, p.use_processes = 1, 4096, 0, False
+    scene.render.image_settings.file_format = "OPEN_EXR"
+    scene.render.image_settings.color_depth = "32"
+    scene.view_settings.view_transform = "Standard"
+    scene.render.filepath = out
+    bpy.ops.render.render(write_still=True)
+    return read_rgb(out)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--roughness", type=float, nargs="+", default=[0.02, 0.05, 0.07, 0.085, 0.1, 0.12])
+    ap.add_argument("--thresholds", type=float, nargs="+", default=[0.0, 0.095, 0.1414])
+    ap.add_argument("--samples", type=int, default=1024)
+    ap.add_argument("--ref-dir", default="/tmp/lightcuts_mirror_refs")
+    args = ap.parse_args(argv)
+    import bpy
+    import lightcuts_addon
+    try:
+        lightcuts_addon.register()
+    except ValueError:
+        pass
+    os.makedirs(args.ref_dir, exist_ok=True)
+    print(f"{'roughness':>9} {'threshold':>9} {'lobe':>7} {'mean':>7} {'bias':>7} {'plate mean':>10} "
+          f"{'plate 0':>7} {'brightest':>9} {'Cycles':>8}", flush=True)
+    for rough in args.roughness:
+        ref = _cycles(rough, args.samples, os.path.join(args.ref_dir, f"metal_{rough:g}_{args.samples}.exr"))
+        for t in args.thresholds:
+            img = _lightcuts(rough, t, os.path.join(args.ref_dir, f"lc_{rough:g}_{t:g}.exr"))
+            y, yr = img @ LUMINANCE, ref @ LUMINANCE
+            m = yr > 0.01 * yr.mean()
+            rel = np.abs(y[m] - yr[m]) / yr[m]
+            plate = _plate_mask(rough)
+            pm = m & plate
+            prel = np.abs(y[pm] - yr[pm]) / yr[pm]
+            print(f"{rough:9.3g} {t:9.4g} {'mirror' if rough <= t else 'GGX':>7} {100 * rel.mean():6.2f}% "
+                  f"{100 * (y[m] - yr[m]).sum() / yr[m].sum():+6.2f}% {100 * prel.mean():9.2f}% "
+                  f"{int(np.sum(y[pm] == 0)):7d} {y.max():9.4g} {yr.max():8.4g}", flush=True)
+
+
+_PLATE = {}
+
+
+def _plate_mask(rough):
+    """(H,W) bool: pixels whose camera ray hits the metal plate (the
+    engine's Material Index pass would need a pass index; ray-cast here)."""
+    if rough in _PLATE:
+        return _PLATE[rough]
+    import bpy
+    from mathutils import Vector
+    scene = _scene(rough)
+    cam = scene.camera
+    w, h = scene.render.resolution_x, scene.render.resolution_y
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    frame = [cam.matrix_world @ v for v in cam.data.view_frame(scene=scene)]
+    origin = cam.matrix_world.translation
+    mask = np.zeros((h, w), bool)
+    # view_frame: top-right, bottom-right, bottom-left, top-left
+    tr, br, bl, tl = frame
+    for j in range(h):
+        for i in range(w):
+            u, v = (i + 0.5) / w, (j + 0.5) / h
+            top = tl + (tr - tl) * u
+            bottom = bl + (br - bl) * u
+            p = top + (bottom - top) * v
+            hit, _, _, _, ob, _ = scene.ray_cast(depsgraph, origin, (p - origin).normalized())
+            mask[j, i] = hit and ob is not None and ob.name == "MetalPlate"
+    _PLATE[rough] = mask
+    return mask
+
+
+if __name__ == "__main__":
+    main()
