@@ -23,10 +23,13 @@ of every benchmark scene. Here the frame decides:
    below blocked rays: when fewer than MIN_BLOCKED_FRACTION of them are
    blocked, no cell is built (the default cube: 0 blocked). Otherwise the
    pilot cells are built (CPU seconds per cell, ``cost``) and shaded again
-   with them: ``saving``, the CPU seconds saved per shading point, is the
-   plain pilot's CPU seconds per point times the fraction of its cut that
-   the grid removes (the refinement's work follows the cut size; the
-   difference of two CPU timings of a small pilot is too noisy).
+   with them. Both sides are counted work, not timings, so that the same
+   scene and view build the same cells on every machine and every run
+   (a timed decision gave a farm's machines different cells, cut sizes
+   and, in principle, images): ``cost`` is the shadow rays the build
+   traces per cell; ``saving`` is the cut nodes the grid removes per
+   shading point times NODE_COST_IN_RAYS, what one refined node costs in
+   build rays (the refinement's work follows its cut size).
 4. The decision per missing cell c holding n_c of the frame's shading
    points: build it when it pays back in this frame,
 
@@ -38,9 +41,7 @@ of every benchmark scene. Here the frame decides:
    plain Lightcuts there); a later render with more shading points in them
    (a closer camera, a larger image) may build them.
 
-The times are process CPU seconds (this process's threads), so that other
-work on a shared machine changes them little; the pilot runs before the
-tiles, alone. With ``RenderSettings(visibility_grid_adaptive=False)`` the
+The pilot runs before the tiles, alone. With ``RenderSettings(visibility_grid_adaptive=False)`` the
 whole grid is built instead (``VisibilityGrid.load_or_build``), for
 animations where the scene stays and the camera moves.
 
@@ -62,21 +63,29 @@ import numpy as np
 from . import cache as _cache
 from .visgrid import CACHE_PREFIX, VisibilityGrid, flat_cell_ids, grid_geometry, merged
 
-FRAME_FORMAT = 1
+FRAME_FORMAT = 2            # 2: cost and saving in build rays (1: CPU seconds)
 PILOT_FRACTION = 0.01       # of the frame's shading points, in whole cells
 PILOT_MIN_POINTS = 256
 PILOT_MIN_CELLS = 8
 PILOT_MAX_CELLS = 48
 MIN_BLOCKED_FRACTION = 0.05  # fewer blocked shadow rays: the grid cannot pay
-MAX_BATCHES = 3             # builds per render (the cost is re-measured on each)
+MAX_BATCHES = 3             # builds per render (the cost is re-counted on each)
+# What one cut node of the plain refinement costs, in shadow rays of the
+# grid's build: the pilots of the partition room, the 4,000-light room and
+# the conference room (160x120, per-pixel and block cuts, 2 threads) timed
+# 1.57-2.73 us per refined node and 1.21-2.78 us per build ray, ratios
+# 0.9-2.3 (noisy: the pilots are 0.06-0.1 s each); the middle of the range.
+NODE_COST_IN_RAYS = 1.5
 
 
 @dataclasses.dataclass
 class PilotFigures:
     """What the pilot measured (per scene state, cached): blocked_fraction
-    of the plain pilot's shadow rays; cost CPU seconds per built cell;
-    saving CPU seconds per shading point with the grid (<= 0: none);
-    points and cells of the pilot; seconds the pilot took (CPU)."""
+    of the plain pilot's shadow rays; cost, the shadow rays traced per
+    built cell; saving, the build rays' worth of refinement saved per
+    shading point with the grid (cut nodes removed x NODE_COST_IN_RAYS;
+    <= 0: none); points and cells of the pilot; seconds the pilot took
+    (CPU, reported only: no decision reads it)."""
 
     blocked_fraction: float
     cost: float
@@ -178,7 +187,7 @@ def frame_grid(scene, forest, tracer, points, shade, cache_dir=None, cancel=None
     lo, cell_size, res = grid_geometry(scene)
     key = _frame_key(scene, forest)
     folder = cache_dir or _cache.default_cache_dir()
-    path = os.path.join(folder, f"{CACHE_PREFIX}frame-{key[6:46]}.npz")
+    path = os.path.join(folder, f"{CACHE_PREFIX}frame{FRAME_FORMAT}-{key[6:46]}.npz")
     warnings = []
     grid, tried, pilot = _load(path, key, forest, warnings)
 
@@ -202,14 +211,14 @@ def frame_grid(scene, forest, tracer, points, shade, cache_dir=None, cancel=None
         build = needed[pays]
         if build.size == 0:
             break
-        c0 = time.process_time()
-        new = VisibilityGrid.build(scene, forest, tracer, cancel=cancel, cells=build)
+        counting = _CountingTracer(tracer)
+        new = VisibilityGrid.build(scene, forest, counting, cancel=cancel, cells=build)
         if build.size >= pilot.cells:
-            # A bigger batch spreads the build's fixed work: a better cost,
+            # The rays per cell of a bigger sample of cells: a better cost,
             # kept for later renders; cells that pay at the new cost are
             # built in the next batch, so that the next render of this
             # view finds nothing more to build.
-            pilot.cost = (time.process_time() - c0) / build.size
+            pilot.cost = counting.rays / build.size
         grid = merged(grid, new)
         tried = np.union1d(tried, build)
         stats["cells_built"] += int(build.size)
@@ -239,23 +248,18 @@ def _pilot(scene, forest, tracer, points, point_cell, cells, per_cell, shade, ca
     pick = np.sort(cells[order[:min(n, PILOT_MAX_CELLS, cells.size)]])
     index = np.flatnonzero(np.isin(point_cell, pick))
     counting = _CountingTracer(tracer)
-    t0 = time.process_time()
     plain = shade(index, None, counting)
-    t_plain = time.process_time() - t0
     blocked = counting.blocked / max(counting.rays, 1)
     if blocked < MIN_BLOCKED_FRACTION:
         return (PilotFigures(blocked, float("inf"), 0.0, int(index.size), int(pick.size),
                              time.process_time() - c0), None, pick)
-    t0 = time.process_time()
-    grid = VisibilityGrid.build(scene, forest, tracer, cancel=cancel, cells=pick)
-    cost = (time.process_time() - t0) / max(pick.size, 1)
+    build_rays = _CountingTracer(tracer)
+    grid = VisibilityGrid.build(scene, forest, build_rays, cancel=cancel, cells=pick)
+    cost = build_rays.rays / max(pick.size, 1)          # shadow rays per built cell
     with_grid = shade(index, grid, tracer)
-    # CPU saved per point: the plain pilot's time per point times the
-    # fraction of the cut that the grid removes (the refinement's work
-    # follows its cut; two CPU timings of a small pilot are too noisy on a
-    # shared machine to subtract).
+    # saving per point = (cut nodes removed per point) x NODE_COST_IN_RAYS
     cut_plain = float(np.mean(plain.cut_size)) if index.size else 0.0
     cut_grid = float(np.mean(with_grid.cut_size)) if index.size else 0.0
-    saving = t_plain / max(index.size, 1) * (1.0 - cut_grid / cut_plain) if cut_plain > 0 else 0.0
+    saving = (cut_plain - cut_grid) * NODE_COST_IN_RAYS
     return (PilotFigures(blocked, cost, saving, int(index.size), int(pick.size), time.process_time() - c0),
             grid, pick)

@@ -235,3 +235,22 @@ def test_damaged_frame_entry_rebuilt_with_a_warning(tmp_path, damage):
     third, stats = frame_grid(*args, cache_dir=str(tmp_path))
     assert not stats["warnings"] and third.from_cache and stats["cells_built"] == 0
     renderer.close()
+
+
+def test_the_same_frame_builds_the_same_cells_every_run(tmp_path):
+    """The decision is counted work (rays, cut nodes), never a timing: two
+    first renders of one scene, each with an empty cache, build the same
+    cells and give the same image and cut sizes (with CPU timings the
+    partition room's Cut Size pass differed in ~400 of 3,072 pixels from
+    run to run)."""
+    scene = testscenes.partition_room(400, 64, 48)
+    results = []
+    for run in range(2):
+        settings = RenderSettings(threads=2, processes=False, block_cuts=False,
+                                  visibility_cache_dir=str(tmp_path / f"cache{run}"))
+        results.append(Renderer(scene).render(settings))
+    a, b = results
+    assert np.array_equal(a.cut_size, b.cut_size)
+    assert np.array_equal(a.radiance, b.radiance)
+    assert a.stats.visibility_grid and b.stats.visibility_grid
+    assert a.stats.visibility_frame["cells_built"] == b.stats.visibility_frame["cells_built"] > 0

@@ -140,8 +140,8 @@ def run(names, modes, threads=None, repeat=1, out=sys.stdout):
                     c = med[ROWS[mode][0][0]]
                     ratio += f" | cold/warm wall x{c['wall'] / m['wall']:.2f} cpu x{c['cpu'] / m['cpu']:.2f}"
                 pilot = frame.get("pilot") or {}
-                extra = (f" | pilot blocked {pilot['blocked_fraction']:.0%} cost {1e3 * pilot['cost']:.1f} ms/cell "
-                         f"saving {1e6 * pilot['saving']:.0f} us/pt" if pilot and cold else "")
+                extra = (f" | pilot blocked {pilot['blocked_fraction']:.0%} cost {pilot['cost']:.0f} rays/cell "
+                         f"saving {pilot['saving']:.1f} rays/pt" if pilot and cold else "")
                 pre_cpu = f" ({m['pre_cpu']:.2f} cpu)" if frame else ""
                 print(f"{name:16s} {label:14s} | wall {m['wall']:6.2f} s cpu {m['cpu']:6.2f} s | preprocess "
                       f"{m['pre']:5.2f} s{pre_cpu} | cut {m['cut']:6.1f} | {cells}{ratio}{extra}", file=out, flush=True)
