@@ -17,6 +17,7 @@ object and adds to no light group):
 | ``light_set_blockers`` | (S,O) bool | the objects that block its shadow rays (shadow linking) |
 | ``object_visibility`` | (O,) int32 | ``OBJECT_CAMERA``: camera rays see it; ``OBJECT_SHADOW``: it blocks shadow rays; ``OBJECT_HOLDOUT``: a holdout |
 | ``light_group_names`` | tuple of G str | the light groups (their passes: ``RenderResult.light_groups``) |
+| ``world_light_group`` | int | the group whose pass holds the world background the camera sees (-1: none) |
 
 O is the number of objects (``Scene.object_names``; 1 without objects).
 
@@ -124,6 +125,9 @@ def validate(scene) -> None:
                                 f"{len(scene.light_group_names)}) (light_group_names)")
         setattr(scene, name, arr)
     scene.light_group_names = tuple(str(n) for n in scene.light_group_names)
+    if not -1 <= int(scene.world_light_group) < len(scene.light_group_names):
+        raise LightSetError(f"world_light_group: must lie in [-1, {len(scene.light_group_names)}) "
+                            "(light_group_names)")
 
 
 @dataclasses.dataclass

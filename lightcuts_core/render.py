@@ -576,6 +576,8 @@ class Renderer:
                 s_indirect[s0:s1] = per_sample(res.indirect)
             if s_groups is not None and res.light_groups is not None:
                 s_groups[s0:s1] = per_sample(res.light_groups.reshape(len(local), -1)).reshape(m, n_groups, 3)
+            if s_groups is not None and scene.world_light_group >= 0:   # (the background seen)
+                s_groups[s0:s1, scene.world_light_group] += paths.background[s0:s1]
             s_errsum[s0:s1] = per_sample(res.error_bound)
             lum = luminance(light)
             with np.errstate(divide="ignore", invalid="ignore"):

@@ -72,7 +72,9 @@ _OPTIONAL_SCALARS = {"n_vpl": 0, "vpl_clamp": 0.0,
                      # in metres (0 = pinhole), focus distance along the view
                      # axis, blades (< 3 = a round aperture), rotation (radians)
                      "camera_aperture_radius": 0.0, "camera_focus_distance": 10.0,
-                     "camera_aperture_blades": 0, "camera_aperture_rotation": 0.0}
+                     "camera_aperture_blades": 0, "camera_aperture_rotation": 0.0,
+                     # the light group of the world's background seen (lightsets.py), -1: none
+                     "world_light_group": -1}
 # Per-material arrays added within version 1 (lightcuts_core/surface.py):
 # name -> (dtype, shape pattern, value of every row when absent).
 _OPTIONAL_MATERIAL_ARRAYS = {
@@ -218,6 +220,7 @@ class Scene:
     light_set_blockers: np.ndarray | None = None     # (S,O) bool objects blocking (shadow linking)
     object_visibility: np.ndarray | None = None      # (O,) int32 lightsets.OBJECT_* bits
     light_group_names: tuple = ()
+    world_light_group: int = -1                      # the background seen goes to this group's pass
     # lightsets.LightSets.of's cache ((rules,) once resolved; reset by validate)
     _light_sets: tuple | None = dataclasses.field(default=None, init=False, repr=False, compare=False)
 

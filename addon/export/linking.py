@@ -227,4 +227,7 @@ def scene_fields(inputs: SetInputs, light_arrays: dict, emitters: dict, n_world:
         "oriented": np.concatenate([light_arrays.get("keys_oriented", none), object_key_index[emitter_object]]),
         "directional": np.concatenate([light_arrays.get("keys_directional", none),
                                        np.full(n_world, key_list.index(inputs.world_key), np.int32)])}
-    return resolve(key_list, key_index, object_names, inputs.object_flags, inputs.groups)
+    out = resolve(key_list, key_index, object_names, inputs.object_flags, inputs.groups)
+    if out and inputs.world_key.group in inputs.groups:   # (the background seen: its group's pass)
+        out["world_light_group"] = inputs.groups.index(inputs.world_key.group)
+    return out

@@ -25,8 +25,7 @@ change a Cycles render are named:
   for direct light; Cast Shadow is honoured, and Ray Visibility > Shadow of a
   light changes nothing in Cycles either).
 - materials: a Volume or Displacement input connected on the Material
-  Output; the world: a Volume input connected, a light group (its light is
-  in the group's pass, the background seen is not).
+  Output; the world: a Volume input connected.
 
 Object types that are not exported at all (volumes, point clouds, the new
 hair curves) are named by the mesh export; panoramic cameras by the camera
@@ -201,9 +200,6 @@ def _world_settings(world, warnings):
         return
     if _linked(getattr(world, "node_tree", None), "Volume"):
         warnings.append(f"World '{world.name}': the Volume shader is not supported (ignored)")
-    if getattr(world, "lightgroup", ""):
-        warnings.append(f"World '{world.name}': light group '{world.lightgroup}': its light is in the "
-                        "group's pass, but the background the camera sees is not")
 
 
 def unsupported_settings(depsgraph, settings=None, produced_passes=()) -> list[str]:

@@ -187,6 +187,8 @@ def test_honoured_settings_give_no_warning(empty_scene):
     light.lightgroup = "Key"
     bpy.data.objects["Floor"].is_holdout = True
     box.lightgroup = "Key"                      # (an emissive object's: honoured)
+    if empty_scene.world is not None:
+        empty_scene.world.lightgroup = "Key"    # (the world's light and background: honoured)
     box.light_linking.receiver_collection = _collection(empty_scene, "BoxReceivers")
     _collection(empty_scene, "Masked", box)
     bpy.context.view_layer.layer_collection.children["Masked"].holdout = True

@@ -331,3 +331,18 @@ def test_visibility_grid_never_culls_nodes_of_sets_with_their_own_shadows():
     scene.light_set_flags = np.full(3, lightsets.SET_SHADOW, np.int32)
     scene.light_set_blockers = None
     assert "cast none" in lightsets.grid_limit(scene.validate())
+
+
+def test_the_background_seen_goes_to_the_worlds_group():
+    """world_light_group: the background seen above tiny_scene's wall is in
+    that group's pass, so the groups add up to the radiance at every pixel."""
+    scene = _tiny({"light_group_names": ("g0", "sky"), "light_set_group": np.array([0, 0, 1], np.int32),
+                   "world_light_group": 1, "world_color": np.float32([0.1, 0.2, 0.3])})
+    res = _render(scene, **MODES["block"])
+    miss = res.aovs.object_index[..., 0] == 0
+    assert miss.sum() > 10 and res.radiance[miss].max() > 0
+    np.testing.assert_allclose(res.light_groups.sum(2), res.radiance, rtol=1e-5, atol=1e-6 * res.radiance.max())
+    np.testing.assert_allclose(res.light_groups[miss][:, 1], res.radiance[miss], rtol=1e-6)
+    scene.world_light_group = 2
+    with pytest.raises(SceneError, match="world_light_group"):
+        scene.validate()
