@@ -211,13 +211,11 @@ def _tile_task(setup_key: str, setup, task):
     from .workers import shade_tile
     cpu0 = time.thread_time()
     tracer = _tracer_for(setup_key, setup)
-    scene, forest, visibility, full_visibility = setup.scene, setup.forest, setup.visibility, setup.full_visibility
-    points, xy, settings = task
+    full_visibility = setup.full_visibility
     embree0, rays0 = tracer.cpu_seconds, tracer.rays_traced
     if full_visibility is not None:
         shafts0 = (full_visibility.shafts_tested, full_visibility.shafts_empty)
-    result = shade_tile(points, xy, forest, scene, tracer, setup.offset_scale, settings, visibility,
-                        full_visibility)
+    result = shade_tile(setup, tracer, task)
     if full_visibility is not None:  # (this tile's shafts, not the copy's running counts)
         result.stats.shafts_tested = full_visibility.shafts_tested - shafts0[0]
         result.stats.shafts_empty = full_visibility.shafts_empty - shafts0[1]

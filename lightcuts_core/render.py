@@ -15,6 +15,7 @@ from .camera import camera_samples, filter_weights, generate_rays, lens_sample_c
 from .cancel import Cancelled
 from .lightforest import LightForest
 from .raytrace import Tracer, default_threads
+from .refiners import create_refiner, refiner_name
 from .scene import Scene, face_normals, with_camera
 from .settings import RenderSettings
 from .shading import ShadingPoints, luminance
@@ -296,9 +297,11 @@ class Renderer:
         if setup is not direct and not _extends(setup.forest, direct.forest):
             direct = setup
 
+        refiner = create_refiner(refiner_name(settings), settings)
+
         def shade(index, grid, tracer):
-            return _workers.shade_tile(points.take(index), xy[index], setup.forest, setup.scene, tracer,
-                                       self.offset_scale, settings, grid, None)
+            tile_setup = _workers.WorkerSetup(setup.scene, setup.forest, grid, None, self.offset_scale, refiner)
+            return _workers.shade_tile(tile_setup, tracer, _workers.TileTask(points.take(index), xy[index]))
 
         return frame_grid(direct.scene, direct.forest, self.tracer, points, shade,
                           cache_dir=settings.visibility_cache_dir, cancel=cancel, seed=settings.seed)
@@ -374,15 +377,16 @@ class Renderer:
                 if stopped:  # tiles queued but not started are dropped
                     pending = {f for f in pending if not f.cancel()}
 
-    def _run_in_workers(self, settings, setup, visibility, full_visibility, tile_task, n_tiles, tile_done,
-                        should_stop):
+    def _run_in_workers(self, settings, worker_setup, tile_task, n_tiles, tile_done, should_stop):
         """Refine the tiles in the tile runner chosen once here: the Dask
         cluster of settings.scheduler (cluster.py) or the shared pool of
-        self.threads worker processes (workers.py); returns the tiles not
-        done after a stop. Their CPU, Embree CPU and rays are added to this
-        renderer's, their shafts (lower bounds) to full_visibility's counts."""
-        worker_setup = _workers.WorkerSetup(setup.scene, setup.forest, visibility, full_visibility,
-                                            self.offset_scale)
+        self.threads worker processes (workers.py), which receive
+        worker_setup (a WorkerSetup, its refiner chosen by the render) once
+        and tile_task(i) (a TileTask) per tile; returns the tiles not done
+        after a stop. Their CPU, Embree CPU and rays are added to this
+        renderer's, their shafts (lower bounds) to the set-up's
+        FullVisibility counts."""
+        full_visibility = worker_setup.full_visibility
         if settings.scheduler:
             from . import cluster
             pool = cluster.tile_pool(settings.scheduler)
@@ -544,14 +548,17 @@ class Renderer:
         hit_start = np.searchsorted(point_sample, sample_start)
         hit_end = np.searchsorted(point_sample, sample_end)
 
+        # What every tile is refined with, the strategy chosen once here
+        # (refiners.py): the same set-up in threads and in worker processes.
+        tile_setup = _workers.WorkerSetup(scene, forest, visibility, full_visibility, self.offset_scale,
+                                          create_refiner(refiner_name(settings), settings))
+
         def tile_task(i):
             idx = np.arange(hit_start[i], hit_end[i])
-            return points.take(idx), sample_xy[idx], settings
+            return _workers.TileTask(points.take(idx), sample_xy[idx])
 
         def shade(i):
-            sub, xy, _ = tile_task(i)
-            return i, _workers.shade_tile(sub, xy, forest, scene, self.tracer, self.offset_scale, settings,
-                                          visibility, full_visibility)
+            return i, _workers.shade_tile(tile_setup, self.tracer, tile_task(i))
 
         def finish(i, res):
             a, b = hit_start[i], hit_end[i]
@@ -640,8 +647,7 @@ class Renderer:
         in_workers = bool(settings.scheduler) or (settings.processes and self.threads > 1 and n_tiles > 1)
         if in_workers:
             try:
-                remaining = self._run_in_workers(settings, setup, visibility, full_visibility, tile_task,
-                                                 n_tiles, tile_done, should_stop)
+                remaining = self._run_in_workers(settings, tile_setup, tile_task, n_tiles, tile_done, should_stop)
             except _workers.WorkerError as exc:
                 remaining = getattr(exc, "unfinished", remaining)
                 in_workers = False

@@ -4,20 +4,20 @@ lock is shared between them.
 Why processes: a tile's cut selection and shading are many numpy calls on
 arrays of 10^3-10^5 elements, and numpy lets go of Python's lock (GIL) in
 each one. Two threads then hand the lock to each other at almost every call,
-which on these machines costs more than the call: a numpy loop of 4,096
-floats took 2.4-3.6x the CPU in two threads as in one and two threads
-together were slower than one alone, one of 16,384 floats 1.3x, while two
-processes took one's CPU each (bench_workers --numpy-loops, README
-"Performance"). Only Embree's calls, which hold no lock, ran in parallel
-in threads.
+which costs more than the call itself on arrays of a few thousand elements,
+while two processes take one thread's CPU each; in threads only Embree's
+calls, which hold no lock, run fully in parallel. The measurements and the
+command that prints them: docs/PERFORMANCE.md, "Why worker processes"
+(`python -m tools.bench.workers --numpy-loops`).
 
 A pool of `size` workers lives as long as the Python that started it (the
 add-on's Blender session, a benchmark run) and is reused by every render:
 each worker is `python -m lightcuts_core.workers`, started with the parent's
 interpreter (sys.executable) and import path. A render sends every worker
-its light setup once (scene, light forest, visibility grid, the lower
-bounds' shaft BVH; the worker builds its own Embree BVH), then tiles: a
-tile's shading points in, its CutResult out, as pickles over the worker's
+its WorkerSetup once (scene, light forest, visibility grid, the lower
+bounds' shaft BVH, and the refiner the render chose, refiners.py; the
+worker builds its own Embree BVH), then a TileTask per tile: a tile's
+shading points in, its CutResult out, as pickles over the worker's
 stdin and stdout; at the end the workers drop the set-up (an idle worker
 holds no scene). A reader thread per
 worker waits on its stdout, so the render loop waits on one queue for the
@@ -89,22 +89,36 @@ def available_memory() -> int | None:
 
 @dataclasses.dataclass
 class WorkerSetup:
-    """What every worker holds while it refines one render's tiles: the
-    scene (with its VPLs), its light forest, the visibility grid and the
-    FullVisibility helper of the lower bounds (None when off) and the
-    shadow rays' offset scale. Sent once per render (WorkerPool.run)."""
+    """What every tile of one render is refined with, in the render's threads
+    and in every worker: the scene (with its VPLs), its light forest, the
+    visibility grid and the FullVisibility helper of the lower bounds (None
+    when off), the shadow rays' offset scale and the refiner (refiners.py:
+    the cut strategy, chosen once by the render from its settings; None
+    only in set-ups that never shade). Built once per render
+    (Renderer.render) and sent once to each worker (WorkerPool.run)."""
 
     scene: object
     forest: object
     visibility: object = None
     full_visibility: object = None
     offset_scale: float = 0.0
+    refiner: object = None
 
     def nbytes(self) -> int:
         """Bytes of the arrays one copy holds (the parts' array fields)."""
         parts = (self.scene, self.forest, self.visibility, self.full_visibility)
         return sum(a.nbytes for part in parts if part is not None and hasattr(part, "__dict__")
                    for a in vars(part).values() if hasattr(a, "nbytes"))
+
+
+@dataclasses.dataclass
+class TileTask:
+    """One tile's work: its shading points (ShadingPoints, P) and their
+    pixels xy (P,2) int ((-1, -1) for points reached through specular
+    paths). Sent per tile."""
+
+    points: object
+    xy: np.ndarray
 
 
 def check_memory(size: int, setup: WorkerSetup) -> None:
@@ -120,17 +134,11 @@ def check_memory(size: int, setup: WorkerSetup) -> None:
                           f"of the scene, more than half of the {free / 2**30:.1f} GiB available")
 
 
-def shade_tile(points, xy, forest, scene, tracer, offset_scale, settings, visibility=None,
-               full_visibility=None):
-    """The CutResult of one tile's shading points (ShadingPoints) with pixel
-    coordinates xy (P,2), by the strategy settings ask for
-    (refiners.refiner_name: exact, coherent block cuts or a cut per point;
-    points with xy (-1, -1), reached through specular paths, get a cut
-    each). The same function runs in the render's threads and in the worker
-    processes."""
-    from .refiners import create_refiner, refiner_name
-    setup = WorkerSetup(scene, forest, visibility, full_visibility, offset_scale)
-    return create_refiner(refiner_name(settings), settings).shade(points, xy, setup, tracer)
+def shade_tile(setup: WorkerSetup, tracer, task: TileTask):
+    """The CutResult of one tile: the set-up's refiner on the task's points
+    (refiners.py). The same function runs in the render's threads, in the
+    worker processes and on a cluster's workers."""
+    return setup.refiner.shade(task.points, task.xy, setup, tracer)
 
 
 def worker_command() -> list:
@@ -261,7 +269,7 @@ class WorkerPool:
 
         setup: the WorkerSetup, sent to every
         worker first and dropped by them at the end (an idle worker holds
-        no scene). tasks(i): the task of tile i (points, xy, settings).
+        no scene). tasks(i): the TileTask of tile i.
         on_done(i, result, cpu_seconds, embree_cpu_seconds, rays): called in
         this thread as tiles finish, with the worker's CPU, Embree CPU and
         rays since its last reply. should_stop(): polled after each finished
@@ -378,8 +386,8 @@ atexit.register(close_shared_pool)
 
 def _serve(inp, out) -> None:
     """Answer the parent's messages until it says exit or closes the pipe:
-    ("setup", WorkerSetup), ("tile", i, (points,
-    xy, settings)) -> ("done", i, CutResult, cpu s, Embree cpu s, rays) or
+    ("setup", WorkerSetup), ("tile", i, TileTask)
+    -> ("done", i, CutResult, cpu s, Embree cpu s, rays) or
     ("error", i, traceback text), ("drop",): forget the set-up."""
     from .raytrace import Tracer
 
@@ -404,19 +412,18 @@ def _serve(inp, out) -> None:
                 state[0].close()
                 state = None
             if message[0] == "setup":
-                s = message[1]
-                state = (Tracer(s.scene.tri_vertices, threads=1), s.scene, s.forest, s.visibility,
-                         s.full_visibility, s.offset_scale)
+                setup = message[1]
+                state = (Tracer(setup.scene.tri_vertices, threads=1), setup)
             continue
-        _, i, (points, xy, settings) = message
+        _, i, task = message
         try:
             if state is None:
                 raise RuntimeError("a tile before any set-up")
-            tracer, scene, forest, visibility, full_visibility, offset_scale = state
+            tracer, setup = state
+            full_visibility = setup.full_visibility
             if full_visibility is not None:
                 shafts0 = (full_visibility.shafts_tested, full_visibility.shafts_empty)
-            result = shade_tile(points, xy, forest, scene, tracer, offset_scale, settings, visibility,
-                                full_visibility)
+            result = shade_tile(setup, tracer, task)
             if full_visibility is not None:  # (this tile's shafts, not the copy's running counts)
                 result.stats.shafts_tested = full_visibility.shafts_tested - shafts0[0]
                 result.stats.shafts_empty = full_visibility.shafts_empty - shafts0[1]

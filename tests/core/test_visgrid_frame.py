@@ -6,7 +6,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from lightcuts_core import testscenes, workers
+from lightcuts_core import refiners, testscenes, workers
 from lightcuts_core.lightcuts import LightForest
 from lightcuts_core.raytrace import Tracer
 from lightcuts_core.render import Renderer, RenderSettings
@@ -105,8 +105,11 @@ def _frame(scene, width, height):
 
     def shade(index, grid, tracer):
         calls.append((index.size, grid is not None))
-        return workers.shade_tile(captured["points"].take(index), captured["xy"][index], renderer.forest, scene,
-                                  tracer, renderer.offset_scale, captured["settings"], grid, None)
+        settings = captured["settings"]
+        tile_setup = workers.WorkerSetup(scene, renderer.forest, grid, None, renderer.offset_scale,
+                                         refiners.create_refiner(refiners.refiner_name(settings), settings))
+        task = workers.TileTask(captured["points"].take(index), captured["xy"][index])
+        return workers.shade_tile(tile_setup, tracer, task)
 
     return renderer, captured["points"], shade, calls
 

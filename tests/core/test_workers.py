@@ -131,6 +131,7 @@ def test_worker_answers_setup_and_tiles_and_reports_a_failing_tile(scene):
     is answered with its traceback (the worker goes on), and after "drop"
     the worker holds no set-up."""
     from lightcuts_core.raytrace import Tracer
+    from lightcuts_core.refiners import create_refiner, refiner_name
     renderer = Renderer(scene, threads=1)
     setup = renderer.light_setup(RenderSettings())
     settings = _settings("block_cuts", threads=1).validate()
@@ -145,12 +146,12 @@ def test_worker_answers_setup_and_tiles_and_reports_a_failing_tile(scene):
     bad_points = points.take(np.arange(3))
     bad_points.position = bad_points.position[:1]  # mismatched arrays: the tile raises
     inp = io.BytesIO()
-    for message in (("setup", workers.WorkerSetup(setup.scene, setup.forest, None, None, renderer.offset_scale)),
-                    ("tile", 0, (points, xy, settings)), ("tile", 1, (bad_points, xy[:3], settings)),
-                    ("setup", workers.WorkerSetup(setup.scene, setup.forest, None, None,
-                                                  renderer.offset_scale)),  # (a new tracer)
-                    ("tile", 2, (points, xy, settings)), ("drop",), ("tile", 3, (points, xy, settings)),
-                    ("exit",)):
+    refiner = create_refiner(refiner_name(settings), settings)   # (chosen by the render, not the worker)
+    tile_setup = workers.WorkerSetup(setup.scene, setup.forest, None, None, renderer.offset_scale, refiner)
+    task, bad_task = workers.TileTask(points, xy), workers.TileTask(bad_points, xy[:3])
+    for message in (("setup", tile_setup), ("tile", 0, task), ("tile", 1, bad_task),
+                    ("setup", tile_setup),  # (a new tracer)
+                    ("tile", 2, task), ("drop",), ("tile", 3, task), ("exit",)):
         pickle.dump(message, inp)
     inp.seek(0)
     out = io.BytesIO()
@@ -166,8 +167,8 @@ def test_worker_answers_setup_and_tiles_and_reports_a_failing_tile(scene):
     first, failed, third, dropped = replies[1:]
     assert failed[1] == 1 and "Traceback" in failed[2]
     assert dropped[1] == 3 and "before any set-up" in dropped[2]  # (the set-up was dropped)
-    expected = workers.shade_tile(points, xy, setup.forest, setup.scene, Tracer(scene.tri_vertices, threads=1),
-                                  renderer.offset_scale, settings)
+    expected = workers.shade_tile(tile_setup, Tracer(scene.tri_vertices, threads=1), task)
+    assert refiner.name == "block" and expected.block_size is not None
     for reply in (first, third):
         np.testing.assert_array_equal(reply[2].radiance, expected.radiance)
         np.testing.assert_array_equal(reply[2].cut_size, expected.cut_size)
