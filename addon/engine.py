@@ -204,6 +204,8 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
         passes = enabled_passes(depsgraph.view_layer)
         pass_names = ["Combined"] + [p.name for p in passes]
         self._passes = passes
+        # (Cycles: an opaque film gives alpha 1 but for holdouts)
+        self._opaque = not bool(getattr(scene.render, "film_transparent", False))
         # EXR header fields written with the final image (Cryptomatte manifests)
         self._stamp = cryptomatte_metadata(lc_scene, layer_name, enabled_passes(depsgraph.view_layer))
         n_lights = lc_scene.n_lights
@@ -291,7 +293,8 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
                     bpass = next((p for p in layer.passes if p.name == name), None)
                 if bpass is None:
                     continue
-                pixels = pass_pixels(result, name, y0, y1, x0, x1, getattr(self, "_passes", ()))
+                pixels = pass_pixels(result, name, y0, y1, x0, x1, getattr(self, "_passes", ()),
+                                     getattr(self, "_opaque", False))
                 if pixels is None:
                     continue
                 bpass.rect.foreach_set(pixels)

@@ -145,14 +145,19 @@ def enabled_passes(view_layer) -> list[PassDef]:
 
 
 def pass_pixels(result, name: str, y0: int = 0, y1: int | None = None,
-                x0: int = 0, x1: int | None = None, passes=()) -> np.ndarray | None:
+                x0: int = 0, x1: int | None = None, passes=(), opaque: bool = False) -> np.ndarray | None:
     """Pixels of one pass for a region of a core RenderResult, flipped to
     Blender's bottom-up rows and flattened (float32, C order). Region bounds
-    are in the core's top-down pixel coordinates. None for an unknown pass."""
+    are in the core's top-down pixel coordinates. None for an unknown pass.
+    opaque (the film is not transparent): Combined's alpha is Cycles', 1
+    but where holdouts leave the pixel transparent (RenderResult.holdout)."""
     if name == "Combined":
         rgb = result.radiance[y0:y1, x0:x1]
         alpha = getattr(result, "alpha", None)
-        if alpha is None:
+        holdout = getattr(result, "holdout", None)
+        if opaque:
+            alpha = np.ones(rgb.shape[:2], np.float32) if holdout is None else 1 - holdout[y0:y1, x0:x1]
+        elif alpha is None:
             alpha = np.ones(rgb.shape[:2], np.float32)
         else:
             alpha = alpha[y0:y1, x0:x1]

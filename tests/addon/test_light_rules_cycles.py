@@ -162,3 +162,35 @@ def test_an_emissive_objects_light_goes_to_its_group(addon):
     lit = res.radiance - res.emission
     np.testing.assert_allclose(res.light_groups.sum(2), lit, rtol=1e-5, atol=1e-6 * lit.max())
     assert res.light_groups[..., cool, :].sum() > 0
+
+
+@pytest.mark.parametrize("transparent", [False, True])
+def test_holdout_alpha_in_the_exr_is_cycles(addon, tmp_path, transparent):
+    """The Combined pass's alpha in the multilayer EXR: with the film opaque
+    it equals Cycles' (1, 0 where the holdouts are seen: every pixel of
+    tests/data/cycles_rules_holdout_alpha.exr); with the film transparent
+    it is the core's coverage (the background 0 too)."""
+    from test_passes import read_multilayer_exr
+    scene = light_rule_scenes.build("holdout")
+    scene.render.film_transparent = transparent
+    settings = scene.render.image_settings
+    settings.media_type = "MULTI_LAYER_IMAGE"
+    settings.file_format = "OPEN_EXR_MULTILAYER"
+    settings.color_depth = "32"
+    path = tmp_path / "holdout.exr"
+    scene.render.filepath = str(path)
+    scene.render.engine = "LIGHTCUTS"
+    scene.lightcuts.spp = 1
+    bpy.ops.render.render(write_still=True)
+    from lightcuts_addon import engine
+    assert engine.LAST_RENDER["error"] is None, engine.LAST_RENDER["reports"]
+    alpha = read_multilayer_exr(path)["ViewLayer.Combined.A"].astype(np.float64)
+    if transparent:
+        np.testing.assert_array_equal(alpha, engine.LAST_RENDER["result"].alpha)
+        assert (alpha == 0).sum() > (engine.LAST_RENDER["result"].holdout > 0.5).sum()   # (+ the background)
+        return
+    ref = np.asarray(oiio.ImageBuf(os.path.join(DATA, "cycles_rules_holdout_alpha.exr")).get_pixels(oiio.FLOAT),
+                     np.float64)[..., 0]
+    agree = np.abs(alpha - ref) < 0.01
+    assert agree.mean() >= 0.995, (agree.size - agree.sum())
+    assert (ref > 0.99).sum() > (ref < 0.01).sum() > 200

@@ -79,7 +79,10 @@ def test_cut_size_in_exr_equals_core_statistic(rendered_exr):
                                    rtol=1e-5, atol=1e-6)
         np.testing.assert_allclose(find(channels, "Direct", c), core.radiance[..., i],
                                    rtol=1e-5, atol=1e-6)
-    np.testing.assert_allclose(find(channels, "Combined", "A"), core.alpha)
+    # (Cycles' convention: the film is opaque, so alpha 1; the core's alpha
+    # is the coverage, 0 on the background)
+    want = core.alpha if scene.render.film_transparent else np.ones_like(core.alpha)
+    np.testing.assert_allclose(find(channels, "Combined", "A"), want)
     np.testing.assert_array_equal(find(channels, "Block Size", "X"), core.block_size)
     assert core.block_size.max() >= 1
 
