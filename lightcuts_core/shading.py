@@ -12,7 +12,14 @@ Phong,
     f(wi, wo) = rho_d / pi + rho_s * (n + 2) / (2 pi) * max(0, dot(r, wi))^n
     M         = f * max(0, dot(n_s, wi))
 
-with r the mirror of wo about the shading normal n_s.
+with r the mirror of wo about the shading normal n_s; or, at points with a
+GGX lobe (``ShadingPoints.ggx``: the node programs' glossy closures,
+microfacet.py), diffuse + the GGX microfacet lobe as Cycles evaluates it,
+
+    M = rho_d / pi max(0, dot(n_s, wi)) + F(wi.h) D(h) G2 / (4 dot(n_s, wo))
+
+(``ggx_mg``: h the half vector, G2 the height-correlated Smith term, F the
+point's Fresnel form with its multiscatter weight).
 
 Geometric term per light kind (docs/ARCHITECTURE.md, "Lights"):
     omni        G = spot(wi) / d^2   (Cycles' smoothstep spot cone)

@@ -10,7 +10,9 @@ Per hit point (``SurfaceSample``, structure of arrays, P points):
 
 - ``diffuse (P,3)``: rho_d, the Lambertian lobe that Lightcuts shades.
 - ``specular (P,3)``, ``exponent (P,)``: rho_s and n of the normalised
-  Phong lobe that Lightcuts shades (docs/ARCHITECTURE.md, "Materials").
+  Phong lobe that Lightcuts shades (docs/ARCHITECTURE.md, "Materials"),
+  or, where ``ggx (P,14)`` has a2 > 0, the GGX lobe's coefficients
+  (shading.ShadingPoints.ggx; rho_s its Fresnel bound).
 - ``normal (P,3)``: the unit shading normal after normal and bump maps
   (not yet faced towards the viewer; render.py does that).
 - ``alpha (P,)`` in [0, 1]: coverage. The surface contributes ``alpha`` of

@@ -10,11 +10,16 @@ into the per-material constants (the Scene's ``mat_*`` arrays) and not
 stored. A varying one is stored, and its constants (for consumers that do
 not evaluate per point) are its mean over a grid of UV points. The terms:
 
-- diffuse rho_d and the normalised Phong lobe rho_s, n of the core's BRDF
-  (docs/ARCHITECTURE.md) ``f = rho_d/pi + rho_s (n+2)/(2 pi) max(0, r.wi)^n``;
-  Phong exponent from roughness: ``alpha = r^2``, ``n = 2/alpha^2 - 2``,
-  clamped to [0, 10000]. Two glossy closures of different roughness merge
-  into one lobe of their weighted roughness (with a warning).
+- diffuse rho_d and a glossy lobe: the GGX microfacet lobe of Cycles
+  (lightcuts_core/microfacet.py: alpha = roughness^2, the Fresnel factor
+  per light, the multiscatter weight) for the Principled, Glossy and
+  Metallic BSDF, evaluated per point (their programs are always stored);
+  the per-material constants hold a normalised Phong stand-in ``f =
+  rho_d/pi + rho_s (n+2)/(2 pi) max(0, r.wi)^n`` (``alpha = r^2``, ``n =
+  2/alpha^2 - 2``, clamped to [0, 10000]; rho_s the lobe's Fresnel factor
+  head-on) for consumers that do not evaluate per point. Two glossy
+  closures of different roughness merge into one lobe of their weighted
+  roughness (with a warning).
 - transparency T (Transparent BSDF colour, Principled ``1 - Alpha``):
   coverage ``alpha = 1 - mean(T)``; the other terms are divided by alpha
   (they are those of the covered part, the renderer weights them by alpha).
@@ -27,15 +32,20 @@ Per closure (Cycles 5.0, intern/cycles/kernel/svm/closure.h):
 - Principled BSDF (base colour B, metallic m, roughness r, IOR, Specular
   IOR Level s, Specular Tint T, Transmission Weight t, Alpha a): Cycles
   layers it as ``(1-a) Transparent + a (emission + m metal + (1-m) (t glass
-  + (1-t) (dielectric specular over diffuse)))``. Metal: ``rho_s += m B``.
+  + (1-t) (dielectric specular over diffuse)))``. Metal: a GGX lobe of
+  F82-tint Fresnel (F0 = B, tint = Specular Tint), weight m.
   Glass: reflection weight (1-m) t, refraction (1-m) t sqrt(B) (Cycles'
-  transmission tint), index IOR. Dielectric: ``F0 = ((IOR-1)/(IOR+1))^2 2 s
-  T`` (0.04 for IOR 1.5, s = 0.5: the Specular IOR Level scales F0, 0.5
-  meaning unchanged), ``rho_s += w F0``, ``rho_d += w B (1 - F0)`` with w =
-  (1-m)(1-t). Emission is not attenuated by metallic or transmission.
+  transmission tint), index IOR. Dielectric: ``F0 = ((IOR-1)/(IOR+1))^2 2 s``
+  (0.04 for IOR 1.5, s = 0.5: the Specular IOR Level scales F0, 0.5
+  meaning unchanged) and the IOR of that F0; a GGX lobe of the real
+  Fresnel remapped to start at F0 T, weight w = (1-m)(1-t); the diffuse
+  base ``rho_d += w B (1 - A)``, A the layer's albedo at the view as
+  Cycles' closure_layering_weight takes it (shader_nodes._principled).
+  Emission is not attenuated by metallic or transmission.
 - Diffuse BSDF: ``rho_d += Color`` (roughness / Oren-Nayar ignored).
-  Glossy BSDF and Metallic BSDF: ``rho_s += Color`` (Base Color), exponent
-  from their roughness.
+  Glossy BSDF: a GGX lobe of constant Fresnel Color; Metallic BSDF: of
+  F82-tint Fresnel (Base Color, Edge Tint); Multiscatter GGX or GGX as the
+  node's distribution (others render as Multiscatter GGX, named).
 - Emission: ``emission += Color x Strength``. Transparent BSDF: ``T += Color``.
 - Glass BSDF (colour C): refraction and reflection weights C, its IOR.
   Refraction BSDF (colour C): refraction weight C, no reflection. Both
