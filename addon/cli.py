@@ -65,49 +65,25 @@ def parse_frames(text: str) -> list[int]:
     return sorted(frames)
 
 
-def _int_in(low: int, high: int):
-    """argparse type: an integer in [low, high] (a usage error otherwise)."""
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-        if not low <= value <= high:
-            raise argparse.ArgumentTypeError(f"must lie in [{low}, {high}], got {value}")
-        return value
-    return parse
-
-
-def _float_in(low: float, high: float):
-    def parse(text: str) -> float:
-        try:
-            value = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-        if not low <= value <= high:  # (NaN fails too)
-            raise argparse.ArgumentTypeError(f"must lie in [{low:g}, {high:g}], got {text}")
-        return value
-    return parse
-
-
 def build_parser() -> argparse.ArgumentParser:
     from lightcuts_core.settings import RenderSettings as S  # (the defaults of new files)
+    from lightcuts_core.settings import argument_type, number_type  # (the settings' ranges)
     p = argparse.ArgumentParser(
         prog="lightcuts-render",
         description="Render a .blend with the Lightcuts engine (multilayer EXR + PNG per frame).")
     p.add_argument("blend", help="the .blend file")
     p.add_argument("-o", "--output", required=True, help="output directory")
     p.add_argument("--frames", help="frames to render, e.g. 1-10 or 1,5,7-9 (default: the current frame)")
-    p.add_argument("--error", type=_float_in(0.0, 1.0), help=f"error threshold (default: the file's, {S.default('error')})")
-    p.add_argument("--max-cut", type=_int_in(1, 1 << 30), help=f"maximum cut size (default: the file's, {S.default('max_cut')})")
-    p.add_argument("--error-floor", type=_float_in(0.0, 1.0),
+    p.add_argument("--error", type=argument_type("error"), help=f"error threshold (default: the file's, {S.default('error')})")
+    p.add_argument("--max-cut", type=argument_type("max_cut"), help=f"maximum cut size (default: the file's, {S.default('max_cut')})")
+    p.add_argument("--error-floor", type=argument_type("error_floor"),
                    help="the threshold's floor as a fraction of the frame's white (default: the file's, "
                         f"{S.default('error_floor')}; 0: off)")
-    p.add_argument("--spp", type=_int_in(1, 4096), help="samples per pixel")
-    p.add_argument("--threads", type=_int_in(0, 1024), help="render threads (0 = all cores)")
+    p.add_argument("--spp", type=argument_type("spp"), help="samples per pixel")
+    p.add_argument("--threads", type=argument_type("threads"), help="render threads (0 = all cores)")
     p.add_argument("--processes", choices=("on", "off"),
                    help="tiles in worker processes, one per thread (default: the file's, on)")
-    p.add_argument("--resolution-percentage", type=_int_in(1, 32767), help="override the resolution percentage")
+    p.add_argument("--resolution-percentage", type=number_type(int, 1, 32767), help="override the resolution percentage")
     p.add_argument("--phases", action="store_true", help="also print the time of every phase")
     p.add_argument("--block-cuts", choices=("on", "off"),
                    help="coherent block cuts (De Bodt & Dutre 2008, sec. 3.2; default: the file's, on in "
@@ -123,8 +99,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "(default: the file's, on); off: the whole grid")
     p.add_argument("--indirect", choices=("on", "off"),
                    help="indirect light by VPLs (default: the file's, off)")
-    p.add_argument("--vpl-budget", type=_int_in(0, 4194304), help="VPLs to deposit (0 = 8 x the direct lights, at least 4096)")
-    p.add_argument("--bounces", type=_int_in(1, 32), help=f"diffuse bounces of the indirect light (default: the file's, "
+    p.add_argument("--vpl-budget", type=argument_type("vpl_count"), help="VPLs to deposit (0 = 8 x the direct lights, at least 4096)")
+    p.add_argument("--bounces", type=argument_type("indirect_bounces"), help=f"diffuse bounces of the indirect light (default: the file's, "
                         f"{S.default('indirect_bounces')})")
     p.add_argument("--scheduler",
                    help="render on a Dask cluster: tcp://HOST:8786 (a running scheduler) or local:N (N worker "

@@ -7,6 +7,7 @@ import os
 import sys
 
 from .render import Renderer, RenderSettings
+from .settings import argument_type, number_type
 from .scene import SceneError, load_scene
 
 
@@ -96,31 +97,6 @@ def render_command(args) -> int:
     return 0
 
 
-def _int_at_least(low: int, high: int = 1 << 20):
-    """argparse type: an integer in [low, high] (a clear usage error, not a traceback)."""
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-        if not low <= value <= high:
-            raise argparse.ArgumentTypeError(f"must lie in [{low}, {high}], got {value}")
-        return value
-    return parse
-
-
-def _finite_float(low: float = 0.0):
-    def parse(text: str) -> float:
-        try:
-            value = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-        if not (value >= low and value < float("inf")):
-            raise argparse.ArgumentTypeError(f"must be a finite number >= {low:g}, got {text}")
-        return value
-    return parse
-
-
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m lightcuts_core",
                                      description="Lightcuts many-light renderer (core).")
@@ -128,18 +104,18 @@ def main(argv=None) -> int:
     r = sub.add_parser("render", help="render a scene .npz to a multi-channel EXR and a PNG")
     r.add_argument("scene", help="scene file (.npz written by lightcuts_core.scene.save_scene)")
     r.add_argument("-o", "--output", required=True, help="output EXR path (a PNG is written beside it)")
-    S = RenderSettings  # the defaults and ranges (settings.py)
-    r.add_argument("--error", type=_finite_float(), default=S.default("error"),
+    S = RenderSettings  # the defaults and ranges (settings.py; argument_type checks the ranges)
+    r.add_argument("--error", type=argument_type("error"), default=S.default("error"),
                    help="relative error threshold (default %(default)s)")
-    r.add_argument("--max-cut", type=_int_at_least(1, 1 << 30), default=S.default("max_cut"),
+    r.add_argument("--max-cut", type=argument_type("max_cut"), default=S.default("max_cut"),
                    help="largest cut per shading point (default %(default)s)")
-    r.add_argument("--spp", type=_int_at_least(1, 4096), default=S.default("spp"),
+    r.add_argument("--spp", type=argument_type("spp"), default=S.default("spp"),
                    help="camera samples per pixel (default %(default)s: pixel centre)")
     r.add_argument("--reference", action="store_true", help="exact render: every light, every shadow ray")
     r.add_argument("--block-cuts", action=argparse.BooleanOptionalAction, default=S.default("block_cuts"),
                    help="coherent block cuts (De Bodt & Dutre 2008, sec. 3.2) instead of a cut per shading "
                         "point (on by default; --no-block-cuts turns them off)")
-    r.add_argument("--block-size", type=_int_at_least(1, 4096), default=S.default("block_size"),
+    r.add_argument("--block-size", type=argument_type("block_size"), default=S.default("block_size"),
                    help="block side in pixels for block cuts (default %(default)s)")
     r.add_argument("--visibility-grid", action=argparse.BooleanOptionalAction,
                    default=S.default("visibility_grid"),
@@ -149,7 +125,7 @@ def main(argv=None) -> int:
                    default=S.default("visibility_grid_adaptive"),
                    help="the visibility grid's cells only where this frame's shading points are and a pilot "
                         "measures that they pay for themselves (default); --no-adaptive-grid: the whole grid")
-    r.add_argument("--error-floor", type=float, default=S.default("error_floor"),
+    r.add_argument("--error-floor", type=argument_type("error_floor"), default=S.default("error_floor"),
                    help="floor of the threshold as a fraction of the frame's white: black pixels stop "
                         "refining (default %(default)s; 0: off)")
     r.add_argument("--lower-bounds", action="store_true",
@@ -157,21 +133,22 @@ def main(argv=None) -> int:
                         "2008, sec. 3.1); they work with per-pixel cuts: block cuts are then off")
     r.add_argument("--indirect", action="store_true",
                    help="indirect light: VPLs by instant radiosity, cut like the other lights")
-    r.add_argument("--vpls", type=_int_at_least(0, 1 << 30), default=S.default("vpl_count"),
+    r.add_argument("--vpls", type=argument_type("vpl_count"), default=S.default("vpl_count"),
                    help="VPL budget (default %(default)s: 8 x the lights, at least 4096)")
-    r.add_argument("--bounces", type=_int_at_least(1, 1000), default=S.default("indirect_bounces"),
+    r.add_argument("--bounces", type=argument_type("indirect_bounces"), default=S.default("indirect_bounces"),
                    help="diffuse bounces of the indirect light (default %(default)s)")
-    r.add_argument("--vpl-clamp", type=_finite_float(), default=S.default("vpl_clamp"),
+    r.add_argument("--vpl-clamp", type=argument_type("vpl_clamp"), default=S.default("vpl_clamp"),
                    help="VPL clamp distance in metres (default %(default)s: 2%% of the scene diagonal)")
-    r.add_argument("--threads", type=_int_at_least(1, 1024), default=S.default("threads"), help="worker threads (default: all cores)")
+    r.add_argument("--threads", type=argument_type("threads"), default=S.default("threads"),
+                   help="worker threads (default or 0: all cores)")
     r.add_argument("--processes", action=argparse.BooleanOptionalAction, default=S.default("processes"),
                    help="tiles in one worker process per thread (default); --no-processes: threads")
     r.add_argument("--scheduler", default=None,
                    help="tiles on a Dask cluster: tcp://HOST:8786 (a running scheduler) or local:N (a local "
                         "cluster of N worker processes); needs the cluster extra (make cluster)")
-    r.add_argument("--seed", type=int, default=S.default("seed"))
-    r.add_argument("--width", type=_int_at_least(1, 65536), default=None)
-    r.add_argument("--height", type=_int_at_least(1, 65536), default=None)
+    r.add_argument("--seed", type=argument_type("seed"), default=S.default("seed"))
+    r.add_argument("--width", type=number_type(int, 1, 65536), default=None)
+    r.add_argument("--height", type=number_type(int, 1, 65536), default=None)
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     if args.command == "render":

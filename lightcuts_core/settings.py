@@ -7,6 +7,9 @@ command lines (cli.py, addon/cli.py) read their defaults and ranges here.
 
 Each field's metadata holds its range: ``RenderSettings.default(name)``,
 ``RenderSettings.limits(name)`` -> (min, max), None where unbounded.
+``parse_setting(name, text)`` reads a command-line value of a setting and
+checks it against that range (``argument_type(name)`` for argparse): both
+command lines refuse a value out of range with the same message.
 
 Compatibility rule (one, everywhere): lower bounds (De Bodt & Dutre 2008,
 sec. 3.1) work with per-pixel cuts. Asked for together with coherent block
@@ -39,13 +42,13 @@ class RenderSettings:
     exactly (every light, every shadow ray) instead of with Lightcuts."""
 
     error: float = _setting(0.02, 0.0, 1.0)
-    max_cut: int = _setting(1000, 1)
-    spp: int = _setting(1, 1)
+    max_cut: int = _setting(1000, 1, 1 << 30)
+    spp: int = _setting(1, 1, 4096)
     filter: str = "box"
     filter_width: float = 1.0
     tile_size: int = _setting(64, 1)
     # None (or 0): one per core
-    threads: int | None = _setting(None, 0)
+    threads: int | None = _setting(None, 0, 1024)
     # Tiles refined in `threads` worker processes (workers.py: numpy work in
     # threads is serialised by Python's lock); False: in threads. One
     # thread always renders in this process.
@@ -61,7 +64,7 @@ class RenderSettings:
     # block_coherence x its mean, or its cut reached block_split_cut nodes.
     # On by default (docs/PERFORMANCE.md, "Extensions").
     block_cuts: bool = True
-    block_size: int = _setting(4, 1)          # a power of two
+    block_size: int = _setting(4, 1, 4096)    # a power of two
     block_split_cut: int = _setting(1000, 1)
     block_coherence: float = _setting(0.8, 0.0, 1.0)
     # Invisible clusters (De Bodt & Dutre 2008, sec. 3.1): a
@@ -165,3 +168,62 @@ class RenderSettings:
         if self.lower_bounds and self.block_cuts and not self.reference:
             return dataclasses.replace(self, block_cuts=False), [LOWER_BOUNDS_NEED_PER_PIXEL_CUTS]
         return self, []
+
+
+def _in_range(value, lo, hi, text) -> None:
+    """ValueError (the message both command lines print) when value is not
+    a finite number in [lo, hi] (None: unbounded)."""
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ValueError(f"must be a finite number, got {text}")
+    if (lo is not None and value < lo) or (hi is not None and value > hi):
+        lo_, hi_ = (f"{v:g}" if isinstance(v, float) else str(v) for v in (lo, hi))
+        span = f">= {lo_}" if hi is None else f"<= {hi_}" if lo is None else f"in [{lo_}, {hi_}]"
+        raise ValueError(f"must lie {span}, got {text}" if lo is not None and hi is not None
+                         else f"must be {span}, got {text}")
+
+
+def parse_number(text: str, kind: type, lo=None, hi=None):
+    """A command-line number (kind int or float) in [lo, hi] (None:
+    unbounded); ValueError with the message shown to the user."""
+    try:
+        value = kind(text)
+    except ValueError:
+        raise ValueError(f"expected {'an integer' if kind is int else 'a number'}, got {text!r}") from None
+    _in_range(value, lo, hi, text)
+    return value
+
+
+def parse_setting(name: str, text: str):
+    """The value of RenderSettings field ``name`` written on a command line,
+    checked against the field's range (RenderSettings.limits): an int or a
+    float as the field is; ValueError with the message otherwise."""
+    field = RenderSettings.__dataclass_fields__[name]
+    kind = float if "float" in str(field.type) else int
+    return parse_number(text, kind, *RenderSettings.limits(name))
+
+
+def argument_type(name: str):
+    """argparse ``type=`` for setting ``name`` (parse_setting): a value out
+    of range is a usage error naming the option, never a traceback."""
+    import argparse
+
+    def parse(text: str):
+        try:
+            return parse_setting(name, text)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+    parse.__name__ = name
+    return parse
+
+
+def number_type(kind: type, lo=None, hi=None):
+    """argparse ``type=`` for a number that is not a render setting (a
+    resolution, a percentage), with the same messages as argument_type."""
+    import argparse
+
+    def parse(text: str):
+        try:
+            return parse_number(text, kind, lo, hi)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+    return parse

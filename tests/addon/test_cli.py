@@ -112,3 +112,61 @@ def test_adaptive_grid_flag_parses():
         parser.parse_args(["x.blend", "-o", "out", "--adaptive-grid", "maybe"])
     assert parser.parse_args(["x.blend", "-o", "out", "--error-floor", "0.05"]).error_floor == 0.05
     assert parser.parse_args(["x.blend", "-o", "out"]).error_floor is None
+
+
+# (setting, the core CLI's option, lightcuts-render's option): both read the
+# setting's range from RenderSettings (settings.argument_type)
+SHARED_OPTIONS = [("error", "--error", "--error"), ("max_cut", "--max-cut", "--max-cut"),
+                  ("spp", "--spp", "--spp"), ("threads", "--threads", "--threads"),
+                  ("error_floor", "--error-floor", "--error-floor"), ("vpl_count", "--vpls", "--vpl-budget"),
+                  ("indirect_bounces", "--bounces", "--bounces")]
+
+
+def _out_of_range(setting):
+    """Values of `setting` outside its RenderSettings range (and not numbers)."""
+    from lightcuts_core.settings import RenderSettings
+    lo, hi = RenderSettings.limits(setting)
+    bad = ["x"]
+    if lo is not None:
+        bad.append(str(lo - 1))
+    if hi is not None:
+        bad.append(str(hi + 1))
+    if isinstance(RenderSettings.default(setting), float):
+        bad += ["nan", "inf"]
+    return bad
+
+
+def _refusal(parse, option, value, capsys):
+    with pytest.raises(SystemExit) as exc:
+        parse(option, value)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    line = [ln for ln in err.splitlines() if "error:" in ln]
+    assert line and "Traceback" not in err, err
+    return line[-1].split(f"argument {option}: ", 1)[1]
+
+
+@pytest.mark.parametrize("setting, core_option, addon_option", SHARED_OPTIONS)
+def test_both_command_lines_refuse_a_setting_out_of_its_range_alike(setting, core_option, addon_option, capsys):
+    from lightcuts_addon.cli import build_parser
+    from lightcuts_core import cli as core_cli
+    from lightcuts_core.settings import RenderSettings, parse_setting
+
+    def core(option, value):
+        core_cli.main(["render", "scene.npz", "-o", "out.exr", f"{option}={value}"])
+
+    def addon(option, value):
+        build_parser().parse_args(["x.blend", "-o", "out", f"{option}={value}"])
+
+    lo, hi = RenderSettings.limits(setting)
+    for value in _out_of_range(setting):
+        with pytest.raises(ValueError) as expected:
+            parse_setting(setting, value)
+        core_says = _refusal(core, core_option, value, capsys)
+        assert core_says == _refusal(addon, addon_option, value, capsys) == str(expected.value), value
+        if value not in ("x", "nan", "inf") and lo is not None and hi is not None:
+            assert f"[{lo:g}, {hi:g}]" in core_says if isinstance(lo, float) else f"[{lo}, {hi}]" in core_says
+    # a value inside the range is taken by both, as the same number
+    inside = lo if lo is not None else RenderSettings.default(setting)
+    got = build_parser().parse_args(["x.blend", "-o", "out", f"{addon_option}={inside}"])
+    assert getattr(got, addon_option[2:].replace("-", "_")) == parse_setting(setting, str(inside))

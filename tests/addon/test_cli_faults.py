@@ -132,7 +132,7 @@ def test_interrupt_stops_the_batch_without_partial_files(blend_file, tmp_path, s
     (["--frames", "x-3"], "not a frame number"),
     (["--threads", "-2"], "--threads: must lie in"),
     (["--spp", "0"], "--spp: must lie in"),
-    (["--error", "nan"], "--error: must lie in"),
+    (["--error", "nan"], "--error: must be a finite number"),
     (["--resolution-percentage", "0"], "--resolution-percentage: must lie in"),
 ])
 def test_bad_arguments_are_clear_errors(blend_file, tmp_path, args, expect):

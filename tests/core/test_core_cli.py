@@ -92,4 +92,6 @@ def test_error_floor_flag(scene_file, tmp_path, monkeypatch):
     assert main(["render", scene_file, "-o", str(tmp_path / "b.exr"), "--quiet", "--threads", "1",
                  "--error-floor", "0.05"]) == 0
     assert seen[0].error_floor == ERROR_FLOOR_DEFAULT and seen[1].error_floor == 0.05
-    assert main(["render", scene_file, "-o", str(tmp_path / "c.exr"), "--quiet", "--error-floor", "-1"]) == 2
+    with pytest.raises(SystemExit) as refused:   # (a usage error: the setting's range, settings.py)
+        main(["render", scene_file, "-o", str(tmp_path / "c.exr"), "--quiet", "--error-floor", "-1"])
+    assert refused.value.code == 2
