@@ -163,7 +163,11 @@ def _object_settings(ob, indirect: bool, warnings):
         warnings.append(f"Light '{name}': Ray Visibility > Diffuse / Glossy off applies to its direct light; "
                         "its indirect light (virtual point lights) still reaches every surface")
     # (light and shadow linking and light groups of lights and of emissive
-    # objects are honoured: linking.py)
+    # objects are honoured: linking.py; but an emitter seen is not in its group)
+    group = getattr(ob, "lightgroup", "")
+    if group and not is_light:
+        warnings.append(f"Object '{name}': light group '{group}': the light it emits is in the group's pass, "
+                        "its emitting surface seen by the camera is not (it is in the Emission pass)")
     if is_light:
         light = ob.data
         # (area lights' shapes are drawn for the rays their Ray Visibility

@@ -70,6 +70,12 @@ def _set_diffuse_visibility_indirect(scene):
     return ("Box", "Diffuse")
 
 
+def _set_object_light_group(scene):
+    # (the light an emissive object casts goes to its group; its surface seen does not)
+    bpy.data.objects["Box"].lightgroup = "Key"
+    return ("Box", "light group", "Key", "Emission pass")
+
+
 def _set_view_layer_light_groups(scene):
     # (the passes are written; with indirect light they hold direct light only)
     bpy.ops.scene.view_layer_add_lightgroup(name="Fill")
@@ -161,7 +167,7 @@ def _set_shadow_catcher_pass(scene):
 KINDS = {f.__name__[5:]: f for f in (
     _set_catcher, _set_linking_indirect, _set_volume_visibility,
     _set_light_transmission_visibility, _set_glossy_visibility, _set_light_diffuse_visibility, _set_light_seen,
-    _set_diffuse_visibility_indirect, _set_view_layer_light_groups, _set_motion_blur,
+    _set_diffuse_visibility_indirect, _set_object_light_group, _set_view_layer_light_groups, _set_motion_blur,
     _set_dof_ratio, _set_panoramic, _set_collection_indirect_only, _set_volume_material, _set_world_volume,
     _set_displacement, _set_hair, _set_volume_object, _set_pass_vector, _set_shadow_catcher_pass)}
 
@@ -186,7 +192,6 @@ def test_honoured_settings_give_no_warning(empty_scene):
     bpy.ops.scene.view_layer_add_lightgroup(name="Key")
     light.lightgroup = "Key"
     bpy.data.objects["Floor"].is_holdout = True
-    box.lightgroup = "Key"                      # (an emissive object's: honoured)
     if empty_scene.world is not None:
         empty_scene.world.lightgroup = "Key"    # (the world's light and background: honoured)
     box.light_linking.receiver_collection = _collection(empty_scene, "BoxReceivers")
