@@ -99,6 +99,162 @@ class RenderResult:
                 f"{s.time_total:.2f} s" + (" | CANCELLED" if self.cancelled else ""))
 
 
+class _Frame:
+    """One render's per-sample sums and its images (`result`, a
+    RenderResult), filled tile by tile (add_tile). Samples are in tile
+    order: a tile's samples are a contiguous run, and so are its shading
+    points (paths.sample is sorted). Per sample (S,): the background and
+    emission seen along the paths, plus, as tiles finish, the light at its
+    shading points, their cut sizes, shadow rays, error bounds and blocks."""
+
+    def __init__(self, scene, n_groups, paths, xs, ys, tile_id, spp, weights, warnings):
+        w, h = scene.width, scene.height
+        point_sample = paths.sample
+        self.scene, self.n_groups, self.paths, self.spp, self.weights = scene, n_groups, paths, spp, weights
+        self.xs, self.ys, self.point_sample = xs, ys, point_sample
+        n_samples = xs.size * spp
+        pixel_of_sample = np.repeat(np.arange(xs.size), spp)
+        sample_tile = np.repeat(tile_id, spp)
+        # Per-sample results: the background and emission seen along the
+        # paths, plus (as tiles finish) the light at their shading points.
+        s_emission = paths.emission
+        s_radiance = paths.background + s_emission
+        s_light = np.zeros((n_samples, 3))    # the shading points' light (lum: error bound's scale)
+        s_alpha = paths.alpha
+        s_points = np.bincount(point_sample, minlength=n_samples)
+        s_cut = np.zeros(n_samples)
+        s_rays = np.zeros(n_samples)
+        s_errsum = np.zeros(n_samples)
+        s_err = np.zeros(n_samples)
+        s_indirect = np.zeros((n_samples, 3)) if scene.n_vpl else None
+        s_groups = np.zeros((n_samples, n_groups, 3)) if n_groups else None
+
+        radiance = np.zeros((h, w, 3), np.float32)
+        alpha = np.zeros((h, w), np.float32)
+        cut_size = np.zeros((h, w), np.float32)
+        shadow_rays = np.zeros((h, w), np.float32)
+        error_bound = np.zeros((h, w), np.float32)
+        block_size = np.zeros((h, w), np.float32)
+        emission = np.zeros((h, w, 3), np.float32)
+        s_block = np.zeros(n_samples)
+        indirect = np.zeros((h, w, 3), np.float32) if scene.n_vpl else None
+        result = RenderResult(radiance, alpha, cut_size, shadow_rays, error_bound, RenderStats(),
+                              block_size=block_size,
+                              indirect=indirect, emission=emission, warnings=warnings,
+                              light_groups=np.zeros((h, w, n_groups, 3), np.float32) if n_groups else None)
+        if paths.holdout is not None:
+            result.holdout = np.zeros((h, w), np.float32)
+        # Tiles: runs of equal tile id; the shading points of a tile are
+        # those of its samples (point_sample is sorted, samples are in tile order).
+        self.tiles = np.unique(tile_id)
+        tiles = self.tiles
+        sample_start = np.searchsorted(sample_tile, tiles, side="left")
+        sample_end = np.searchsorted(sample_tile, tiles, side="right")
+        hit_start = np.searchsorted(point_sample, sample_start)
+        hit_end = np.searchsorted(point_sample, sample_end)
+
+        self.n_samples, self.pixel_of_sample, self.result = n_samples, pixel_of_sample, result
+        self.s_emission, self.s_radiance, self.s_light, self.s_alpha = s_emission, s_radiance, s_light, s_alpha
+        self.s_points, self.s_cut, self.s_rays, self.s_errsum, self.s_err = s_points, s_cut, s_rays, s_errsum, s_err
+        self.s_indirect, self.s_groups, self.s_block = s_indirect, s_groups, s_block
+        self.sample_start, self.sample_end, self.hit_start, self.hit_end = sample_start, sample_end, hit_start, hit_end
+
+    def figures(self) -> dict:
+        """The RenderStats fields of the samples: pixels, samples, cut_mean
+        (over samples that hit), cut_max, shadow_rays (total and per pixel),
+        block_size_mean, shading_points, secondary_points, specular_rays."""
+        hit_mask = self.s_points > 0
+        s_cut, s_rays, s_block, paths = self.s_cut, self.s_rays, self.s_block, self.paths
+        n_pixels, n_samples = self.xs.size, self.n_samples
+        return dict(
+            pixels=int(n_pixels), samples=int(n_samples),
+            cut_mean=float(s_cut[hit_mask].mean()) if hit_mask.any() else 0.0,
+            cut_max=int(s_cut.max()) if n_samples else 0,
+            shadow_rays=int(s_rays.sum()), shadow_rays_per_pixel=float(s_rays.sum() / max(n_pixels, 1)),
+            shading_points=int(len(paths.points)), secondary_points=int(np.count_nonzero(~paths.primary)),
+            specular_rays=int(paths.rays),
+            block_size_mean=float(s_block[hit_mask].mean()) if hit_mask.any() else 0.0)
+
+    def tile_points(self, i: int) -> np.ndarray:
+        """The indices of tile i's shading points."""
+        return np.arange(self.hit_start[i], self.hit_end[i])
+
+    def add_tile(self, i: int, res, times: PhaseTimes) -> Tile:
+        """Tile i's CutResult into the per-sample sums and its pixels
+        (filter-weighted means of their samples); its phase times added to
+        times. Returns the tile's pixel bounds."""
+        scene, paths, spp, weights, xs, ys = self.scene, self.paths, self.spp, self.weights, self.xs, self.ys
+        n_groups, point_sample, pixel_of_sample, result = (self.n_groups, self.point_sample,
+                                                           self.pixel_of_sample, self.result)
+        hit_start, hit_end, sample_start, sample_end = self.hit_start, self.hit_end, self.sample_start, self.sample_end
+        s_light, s_radiance, s_emission, s_alpha = self.s_light, self.s_radiance, self.s_emission, self.s_alpha
+        s_points, s_cut, s_rays, s_errsum, s_err = self.s_points, self.s_cut, self.s_rays, self.s_errsum, self.s_err
+        s_indirect, s_groups, s_block = self.s_indirect, self.s_groups, self.s_block
+        radiance, emission, indirect, alpha = result.radiance, result.emission, result.indirect, result.alpha
+        cut_size, shadow_rays, error_bound, block_size = (result.cut_size, result.shadow_rays, result.error_bound,
+                                                          result.block_size)
+        a, b = hit_start[i], hit_end[i]
+        s0, s1 = sample_start[i], sample_end[i]
+        # Sum every shading point of a sample (camera hit and specular path).
+        local = point_sample[a:b] - s0
+        m = s1 - s0
+
+        def per_sample(values):
+            values = np.asarray(values, np.float64)
+            if values.ndim == 1:
+                return np.bincount(local, weights=values, minlength=m)
+            return np.stack([np.bincount(local, weights=values[:, c], minlength=m)
+                             for c in range(values.shape[1])], axis=1)
+
+        light = per_sample(res.radiance)
+        s_light[s0:s1] = light
+        s_radiance[s0:s1] += light
+        s_cut[s0:s1] = per_sample(res.cut_size)
+        s_rays[s0:s1] = per_sample(res.shadow_rays)
+        if s_indirect is not None and res.indirect is not None:
+            s_indirect[s0:s1] = per_sample(res.indirect)
+        if s_groups is not None and res.light_groups is not None:
+            s_groups[s0:s1] = per_sample(res.light_groups.reshape(len(local), -1)).reshape(m, n_groups, 3)
+        if s_groups is not None and scene.world_light_group >= 0:   # (the background seen)
+            s_groups[s0:s1, scene.world_light_group] += paths.background[s0:s1]
+        s_errsum[s0:s1] = per_sample(res.error_bound)
+        lum = luminance(light)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s_err[s0:s1] = np.where(s_errsum[s0:s1] > 0, s_errsum[s0:s1] / lum, 0.0)
+        blocks = res.block_size
+        if blocks is None:
+            s_block[s0:s1] = np.where(s_points[s0:s1] > 0, 1.0, 0.0)
+        else:  # (the largest block among a sample's points)
+            blk = np.zeros(m)
+            np.maximum.at(blk, local, np.asarray(blocks, np.float64))
+            s_block[s0:s1] = blk
+        times.add(res.stats.times)
+        # Resolve the tile's pixels: filter-weighted mean of their samples.
+        pix = pixel_of_sample[s0:s1:spp]
+        wgt = weights[s0:s1].reshape(-1, spp)
+        norm = wgt.sum(1)
+        def resolve(values):
+            v = values[s0:s1].reshape(-1, spp, *values.shape[1:])
+            ww = wgt.reshape(wgt.shape + (1,) * (v.ndim - 2))
+            return (v * ww).sum(1) / norm.reshape(norm.shape + (1,) * (v.ndim - 2))
+        yy, xx = ys[pix], xs[pix]
+        radiance[yy, xx] = resolve(s_radiance)
+        emission[yy, xx] = resolve(s_emission)
+        if indirect is not None:
+            indirect[yy, xx] = resolve(s_indirect)
+        if s_groups is not None:
+            result.light_groups[yy, xx] = resolve(s_groups)
+        alpha[yy, xx] = resolve(s_alpha)
+        if paths.holdout is not None:
+            result.holdout[yy, xx] = resolve(paths.holdout)
+        cut_size[yy, xx] = s_cut[s0:s1].reshape(-1, spp).mean(1)
+        shadow_rays[yy, xx] = s_rays[s0:s1].reshape(-1, spp).mean(1)
+        with np.errstate(over="ignore"):  # (a bound beyond float32 is stored as inf)
+            error_bound[yy, xx] = s_err[s0:s1].reshape(-1, spp).max(1)
+        block_size[yy, xx] = s_block[s0:s1].reshape(-1, spp).max(1)
+        return Tile(int(xx.min()), int(yy.min()), int(xx.max()) + 1, int(yy.max()) + 1, result)
+
+
 def shading_points(scene: Scene, tri_normal_geo: np.ndarray, origin, direction, hits) -> tuple:
     """ShadingPoints for the rays that hit. Returns (hit index (P,), points)."""
     hit, points, _ = surface_points(scene, tri_normal_geo, origin, direction, hits)
@@ -480,39 +636,8 @@ class Renderer:
             with timer("vpl_generation"):
                 setup.clamped_energy = self._clamped_energy(setup, points)
 
-        n_samples = xs.size * spp
-        pixel_of_sample = np.repeat(np.arange(xs.size), spp)
-        sample_tile = np.repeat(tile_id, spp)
-        # Per-sample results: the background and emission seen along the
-        # paths, plus (as tiles finish) the light at their shading points.
-        s_emission = paths.emission
-        s_radiance = paths.background + s_emission
-        s_light = np.zeros((n_samples, 3))    # the shading points' light (lum: error bound's scale)
-        s_alpha = paths.alpha
-        s_points = np.bincount(point_sample, minlength=n_samples)
-        s_cut = np.zeros(n_samples)
-        s_rays = np.zeros(n_samples)
-        s_errsum = np.zeros(n_samples)
-        s_err = np.zeros(n_samples)
-        s_indirect = np.zeros((n_samples, 3)) if scene.n_vpl else None
-        n_groups = forest.n_light_groups
-        s_groups = np.zeros((n_samples, n_groups, 3)) if n_groups else None
-
-        radiance = np.zeros((h, w, 3), np.float32)
-        alpha = np.zeros((h, w), np.float32)
-        cut_size = np.zeros((h, w), np.float32)
-        shadow_rays = np.zeros((h, w), np.float32)
-        error_bound = np.zeros((h, w), np.float32)
-        block_size = np.zeros((h, w), np.float32)
-        emission = np.zeros((h, w, 3), np.float32)
-        s_block = np.zeros(n_samples)
-        indirect = np.zeros((h, w, 3), np.float32) if scene.n_vpl else None
-        result = RenderResult(radiance, alpha, cut_size, shadow_rays, error_bound, RenderStats(),
-                              block_size=block_size,
-                              indirect=indirect, emission=emission, warnings=list(notes),
-                              light_groups=np.zeros((h, w, n_groups, 3), np.float32) if n_groups else None)
-        if paths.holdout is not None:
-            result.holdout = np.zeros((h, w), np.float32)
+        frame = _Frame(scene, forest.n_light_groups, paths, xs, ys, tile_id, spp, weights, list(notes))
+        result, n_samples = frame.result, frame.n_samples
         if grid_warning:
             result.warnings.append(grid_warning)
         if settings.aovs:  # data passes of the camera rays' first hits (aovs.py)
@@ -540,92 +665,22 @@ class Renderer:
             except Cancelled:
                 return self._cancelled_result(t_start)
 
-        # Tiles: runs of equal tile id; the shading points of a tile are
-        # those of its samples (point_sample is sorted, samples are in tile order).
-        tiles = np.unique(tile_id)
-        sample_start = np.searchsorted(sample_tile, tiles, side="left")
-        sample_end = np.searchsorted(sample_tile, tiles, side="right")
-        hit_start = np.searchsorted(point_sample, sample_start)
-        hit_end = np.searchsorted(point_sample, sample_end)
-
         # What every tile is refined with, the strategy chosen once here
         # (refiners.py): the same set-up in threads and in worker processes.
         tile_setup = _workers.WorkerSetup(scene, forest, visibility, full_visibility, self.offset_scale,
                                           create_refiner(refiner_name(settings), settings))
 
         def tile_task(i):
-            idx = np.arange(hit_start[i], hit_end[i])
+            idx = frame.tile_points(i)
             return _workers.TileTask(points.take(idx), sample_xy[idx])
 
         def shade(i):
             return i, _workers.shade_tile(tile_setup, self.tracer, tile_task(i))
 
-        def finish(i, res):
-            a, b = hit_start[i], hit_end[i]
-            s0, s1 = sample_start[i], sample_end[i]
-            # Sum every shading point of a sample (camera hit and specular path).
-            local = point_sample[a:b] - s0
-            m = s1 - s0
-
-            def per_sample(values):
-                values = np.asarray(values, np.float64)
-                if values.ndim == 1:
-                    return np.bincount(local, weights=values, minlength=m)
-                return np.stack([np.bincount(local, weights=values[:, c], minlength=m)
-                                 for c in range(values.shape[1])], axis=1)
-
-            light = per_sample(res.radiance)
-            s_light[s0:s1] = light
-            s_radiance[s0:s1] += light
-            s_cut[s0:s1] = per_sample(res.cut_size)
-            s_rays[s0:s1] = per_sample(res.shadow_rays)
-            if s_indirect is not None and res.indirect is not None:
-                s_indirect[s0:s1] = per_sample(res.indirect)
-            if s_groups is not None and res.light_groups is not None:
-                s_groups[s0:s1] = per_sample(res.light_groups.reshape(len(local), -1)).reshape(m, n_groups, 3)
-            if s_groups is not None and scene.world_light_group >= 0:   # (the background seen)
-                s_groups[s0:s1, scene.world_light_group] += paths.background[s0:s1]
-            s_errsum[s0:s1] = per_sample(res.error_bound)
-            lum = luminance(light)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                s_err[s0:s1] = np.where(s_errsum[s0:s1] > 0, s_errsum[s0:s1] / lum, 0.0)
-            blocks = res.block_size
-            if blocks is None:
-                s_block[s0:s1] = np.where(s_points[s0:s1] > 0, 1.0, 0.0)
-            else:  # (the largest block among a sample's points)
-                blk = np.zeros(m)
-                np.maximum.at(blk, local, np.asarray(blocks, np.float64))
-                s_block[s0:s1] = blk
-            times.add(res.stats.times)
-            # Resolve the tile's pixels: filter-weighted mean of their samples.
-            pix = pixel_of_sample[s0:s1:spp]
-            wgt = weights[s0:s1].reshape(-1, spp)
-            norm = wgt.sum(1)
-            def resolve(values):
-                v = values[s0:s1].reshape(-1, spp, *values.shape[1:])
-                ww = wgt.reshape(wgt.shape + (1,) * (v.ndim - 2))
-                return (v * ww).sum(1) / norm.reshape(norm.shape + (1,) * (v.ndim - 2))
-            yy, xx = ys[pix], xs[pix]
-            radiance[yy, xx] = resolve(s_radiance)
-            emission[yy, xx] = resolve(s_emission)
-            if indirect is not None:
-                indirect[yy, xx] = resolve(s_indirect)
-            if s_groups is not None:
-                result.light_groups[yy, xx] = resolve(s_groups)
-            alpha[yy, xx] = resolve(s_alpha)
-            if paths.holdout is not None:
-                result.holdout[yy, xx] = resolve(paths.holdout)
-            cut_size[yy, xx] = s_cut[s0:s1].reshape(-1, spp).mean(1)
-            shadow_rays[yy, xx] = s_rays[s0:s1].reshape(-1, spp).mean(1)
-            with np.errstate(over="ignore"):  # (a bound beyond float32 is stored as inf)
-                error_bound[yy, xx] = s_err[s0:s1].reshape(-1, spp).max(1)
-            block_size[yy, xx] = s_block[s0:s1].reshape(-1, spp).max(1)
-            return Tile(int(xx.min()), int(yy.min()), int(xx.max()) + 1, int(yy.max()) + 1, result)
-
         # Known before the first tile (the add-on's status line shows them).
         result.stats = RenderStats(vpls=int(scene.n_vpl), vpl_clamp=float(scene.vpl_clamp),
                                    vpl_clamped_energy=float(setup.clamped_energy or 0.0))
-        n_tiles = len(tiles)
+        n_tiles = len(frame.tiles)
         done = 0
         cancelled = False
 
@@ -637,7 +692,7 @@ class Renderer:
 
         def tile_done(i, res):
             nonlocal done
-            tile = finish(i, res)
+            tile = frame.add_tile(i, res, times)
             done += 1
             if progress is not None:
                 progress(done / n_tiles, tile)
@@ -656,23 +711,16 @@ class Renderer:
         if remaining and not cancelled:
             self._run_in_threads(remaining, shade, tile_done, should_stop)
 
-        hit_mask = s_points > 0
-        n_pixels = xs.size
         time_total = time.perf_counter() - t_start + self.times.total()
         result.cancelled = cancelled
         result.warnings.extend(getattr(visibility, "warnings", ()))  # (its cache: damaged, not saved)
         if visibility is None and frame_grid_stats:   # (the adaptive grid's cache, no cell built)
             result.warnings.extend(frame_grid_stats.get("warnings", ()))
         result.stats = RenderStats(
-            width=w, height=h, pixels=int(n_pixels), samples=int(n_samples),
+            **frame.figures(),
+            width=w, height=h,
             lights=int(scene.n_lights), lights_omni=scene.n_omni, lights_oriented=scene.n_oriented,
             lights_directional=scene.n_directional, lights_direct=int(scene.n_lights - scene.n_vpl),
-            cut_mean=float(s_cut[hit_mask].mean()) if hit_mask.any() else 0.0,
-            cut_max=int(s_cut.max()) if n_samples else 0,
-            shadow_rays=int(s_rays.sum()), shadow_rays_per_pixel=float(s_rays.sum() / max(n_pixels, 1)),
-            shading_points=int(len(points)), secondary_points=int(np.count_nonzero(~paths.primary)),
-            specular_rays=int(paths.rays),
-            block_size_mean=float(s_block[hit_mask].mean()) if hit_mask.any() else 0.0,
             reference=settings.reference, error=settings.error, max_cut=settings.max_cut,
             block_cuts=bool(settings.block_cuts and not settings.reference),
             visibility_grid=visibility is not None, lower_bounds=full_visibility is not None,
