@@ -176,6 +176,18 @@ def region_view(region, rv3d, space, scene) -> RegionView | None:
     return RegionView(w, h, view, window, tuple(int(v) for v in rect))
 
 
+def panoramic_note(rv3d, scene) -> str:
+    """The status-bar note of a camera view through a panoramic camera:
+    the viewport renders the region's own projection (the perspective one
+    Blender draws the view with), F12 renders the panorama; "" otherwise."""
+    ob = scene.camera
+    if (getattr(rv3d, "view_perspective", "") != 'CAMERA' or ob is None or ob.type != 'CAMERA'
+            or ob.data.type != 'PANO'):
+        return ""
+    return (f"camera '{ob.name}' is panoramic ({ob.data.panorama_type}): shown in perspective here, "
+            "F12 renders the panorama")
+
+
 def camera_frame_corners(scene, camera_object) -> np.ndarray:
     """(4,3) world-space corners of the camera's frame (Camera.view_frame)."""
     m = np.array(camera_object.matrix_world, np.float64)
@@ -450,6 +462,7 @@ class ViewportState:
         self.settings = None
         self.error: str | None = None
         self._texture = None                  # (Pass, GPUTexture)
+        self.note = ""                        # (panoramic_note)
 
     def update(self, depsgraph, updates=None):
         """view_update: export the scene the first time, then apply
@@ -513,6 +526,10 @@ class ViewportState:
         return None if self.session is None else self.session.latest
 
     def status(self) -> str:
+        text = self._status()
+        return f"{text} | {self.note}" if self.note else text
+
+    def _status(self) -> str:
         if self.error:
             return f"Lightcuts | {self.error}"
         if self.session is not None and self.session.error is not None:
@@ -528,6 +545,7 @@ class ViewportState:
         """view_draw: follow the region's camera, draw the newest pass."""
         scene = depsgraph.scene
         self.set_view(region_view(context.region, context.region_data, context.space_data, scene))
+        self.note = panoramic_note(context.region_data, scene)
         engine.update_stats("", self.status())
         p = self.latest
         if p is None or self.view is None:

@@ -8,7 +8,7 @@ are (H,W,C) float32 images (row 0 at the top), the others None.
 
 | name | Blender pass | value at a camera hit P | at a miss |
 |---|---|---|---|
-| ``depth`` | Depth (Z) | distance of P along the camera's view axis, ``dot(P - eye, forward)`` | 1e10 |
+| ``depth`` | Depth (Z) | distance of P along the camera's view axis, ``dot(P - eye, forward)`` (panoramic cameras: ``abs(P - eye)``, as Cycles) | 1e10 |
 | ``mist`` | Mist | ``saturate((d - start) / depth) ** falloff``, d = ``abs(P - eye)`` (perspective) or the depth (orthographic) | 1 |
 | ``normal`` | Normal | world-space shading normal, facing the viewer | 0 |
 | ``position`` | Position | world-space P | 0 |
@@ -134,7 +134,10 @@ def sample_aovs(scene, names, hit: np.ndarray, n_samples: int, tri: np.ndarray, 
     mist = mist or MistSettings()
     eye, right, up, forward = _camera_frame(scene)
     rel = points.position.astype(np.float64) - eye
-    depth = rel @ forward                                 # z = dot(P - eye, forward)
+    if scene.camera_type == "PANO":
+        depth = np.linalg.norm(rel, axis=1)               # Cycles' panoramic z: |P - eye|
+    else:
+        depth = rel @ forward                             # z = dot(P - eye, forward)
     out = {}
     for name in names:
         c = AOV_CHANNELS[name]

@@ -12,6 +12,33 @@ view -> clip, as a 3D viewport's ``RegionView3D`` holds them): the rays are
 then those of ``bpy_extras.view3d_utils.region_2d_to_vector_3d`` /
 ``region_2d_to_origin_3d`` through the pixel (``matrix_rays``). F12 renders
 keep the fov/shift form above.
+
+Panoramic cameras (``camera_type == "PANO"``, Cycles' panorama types as
+Blender 5.0 names them in ``camera_panorama_type``): the pixel position
+maps to film coordinates (u, v) in [0, 1]^2 over the whole image (u to the
+right, v up, plus Blender's shift_x/shift_y), and (u, v) to a direction as
+Cycles' kernel does (intern/cycles/kernel/camera/projection.h), in Cycles'
+panorama frame (x forward, y to the left, z up; the mirror ball's: x right,
+y backward, z up), turned into the camera's frame (-Z forward, +Y up):
+
+- EQUIRECTANGULAR: the longitude lon_min + u (lon_max - lon_min) to the
+  right of the view axis (Cycles' phi = (lon_min - lon_max) u - lon_min,
+  towards the left), the latitude lat_min + v (lat_max - lat_min) above
+  it; every pixel has a ray.
+- FISHEYE_EQUIDISTANT: (a, b) = 2 (u, v) - 1, r = |(a, b)|, the angle from
+  the view axis theta = r fov / 2; no ray where r > 1.
+- FISHEYE_EQUISOLID: (a, b) = ((u - 1/2) sensor_w, (v - 1/2) sensor_h) mm,
+  theta = 2 asin(r / (2 lens)); no ray where r > 2 lens sin(fov / 4).
+- MIRRORBALL: the view of a mirror ball from far behind the camera: the
+  ball's normal (a, -sqrt(1 - a^2 - b^2), b), (a, b) = 2 (u, v) - 1,
+  reflects the incoming (0, -1, 0); no ray where a^2 + b^2 > 1.
+
+Pixels without a ray (outside a fisheye's circle or the ball) get a zero
+direction from ``generate_rays``; the renderer traces nothing for them
+(Cycles' ray of length 0): black, no background, the data passes' miss
+values, and alpha 1 (Cycles 5.0.1 writes nothing there, measured: alpha 1
+with the film transparent or not). Rays start at the eye (clip_start along the ray, clip_end
+- clip_start long: Cycles' panorama clipping, specular.camera_clip).
 """
 
 from __future__ import annotations
@@ -65,15 +92,95 @@ def _rotate(local, rot):
     return out
 
 
+PANORAMA_TYPES = ("EQUIRECTANGULAR", "FISHEYE_EQUIDISTANT", "FISHEYE_EQUISOLID", "MIRRORBALL")
+
+
+def panorama_directions(scene, px: np.ndarray, py: np.ndarray):
+    """Directions of a panoramic camera (module docstring) through image
+    positions (px, py) in pixels (x from the left edge, y down from the
+    top edge), arrays (R,), in the camera's local frame (-Z forward, +Y
+    up, +X right). Returns direction (R,3) float64 (unit; zero where the
+    pixel has no ray) and valid (R,) bool."""
+    w, h = scene.width, scene.height
+    # film coordinates: Cycles' raster (y up from the bottom edge) over [0,1]^2, shifted
+    u = np.asarray(px, np.float64) / w + float(scene.camera_shift[0])
+    v = (h - np.asarray(py, np.float64)) / h + float(scene.camera_shift[1])
+    kind = scene.camera_panorama_type
+    valid = np.ones(u.shape, bool)
+    if kind == "EQUIRECTANGULAR":
+        lon0, lon1 = scene.camera_longitude_min, scene.camera_longitude_max
+        lat0, lat1 = scene.camera_latitude_min, scene.camera_latitude_max
+        phi = (lon0 - lon1) * u - lon0                     # phi = range.x u + range.y
+        theta = (lat0 - lat1) * v - lat0 + 0.5 * math.pi   # theta = range.z v + range.w
+        s = np.sin(theta)
+        pano = (s * np.cos(phi), s * np.sin(phi), np.cos(theta))
+    elif kind in ("FISHEYE_EQUIDISTANT", "FISHEYE_EQUISOLID"):
+        if kind == "FISHEYE_EQUIDISTANT":
+            a, b = 2.0 * u - 1.0, 2.0 * v - 1.0
+            r = np.hypot(a, b)
+            valid = r <= 1.0
+            theta = r * (0.5 * scene.camera_fisheye_fov)                # theta = r fov / 2
+        else:
+            lens = float(scene.camera_fisheye_lens)
+            a, b = (u - 0.5) * scene.camera_sensor_width, (v - 0.5) * scene.camera_sensor_height
+            r = np.hypot(a, b)
+            valid = r <= 2.0 * lens * math.sin(0.25 * scene.camera_fisheye_fov)   # r_max = 2 f sin(fov/4)
+            theta = 2.0 * np.arcsin(np.minimum(r / (2.0 * lens), 1.0))      # r = 2 f sin(theta/2)
+        phi = np.arctan2(b, a)
+        s = np.sin(theta)
+        pano = (np.cos(theta), -np.cos(phi) * s, np.sin(phi) * s)
+    elif kind == "MIRRORBALL":
+        a, b = 2.0 * u - 1.0, 2.0 * v - 1.0
+        rr = a * a + b * b
+        valid = rr <= 1.0
+        ny = -np.sqrt(np.maximum(1.0 - rr, 0.0))           # the ball's normal (a, ny, b)
+        k = -2.0 * ny                                      # D = 2 dot(N, I) N - I, I = (0, -1, 0)
+        ball = (k * a, k * ny + 1.0, k * b)
+        # mirror-ball frame (x right, y backward, z up) -> camera: (x, z, y)
+        local = np.stack([ball[0], ball[2], ball[1]], axis=-1)
+        local[~valid] = 0.0
+        return local, valid
+    else:
+        raise ValueError(f"camera_panorama_type: unknown {kind!r} (expected one of {PANORAMA_TYPES})")
+    # panorama frame (x forward, y left, z up) -> camera (-Z forward, +Y up, +X right)
+    local = np.stack([-pano[1], pano[2], -pano[0]], axis=-1)
+    local[~valid] = 0.0
+    return local, valid
+
+
+def panorama_pixel_angle(scene) -> float:
+    """The angle (radians) a pixel spans near the image centre of a
+    panoramic camera, for the textures' footprint (render.pixel_footprint):
+    equirectangular max(|lon range| / W, |lat range| / H), equidistant
+    fov / min(W, H), equisolid (sensor / pixels) / lens, mirror ball 4 / min(W, H)."""
+    w, h = scene.width, scene.height
+    kind = scene.camera_panorama_type
+    if kind == "EQUIRECTANGULAR":
+        return max(abs(scene.camera_longitude_max - scene.camera_longitude_min) / w,
+                   abs(scene.camera_latitude_max - scene.camera_latitude_min) / h)
+    if kind == "FISHEYE_EQUIDISTANT":
+        return scene.camera_fisheye_fov / min(w, h)
+    if kind == "FISHEYE_EQUISOLID":
+        return max(scene.camera_sensor_width / w, scene.camera_sensor_height / h) / scene.camera_fisheye_lens
+    return 4.0 / min(w, h)
+
+
 def generate_rays(scene, px: np.ndarray, py: np.ndarray):
     """Rays through image positions (px, py) in pixels (x to the right from
     the left edge, y down from the top edge), arrays (R,).
 
     Returns origin (R,3) float32 and unit direction (R,3) float32 in world
-    space."""
+    space; a panoramic camera's pixels without a ray get direction 0."""
     if getattr(scene, "camera_window_matrix", None) is not None:
         return matrix_rays(scene.camera_view_matrix, scene.camera_window_matrix, scene.width,
                            scene.height, px, py)
+    if scene.camera_type == "PANO":
+        m = np.asarray(scene.camera_to_world, np.float64)
+        rot = m[:3, :3] / np.linalg.norm(m[:3, :3], axis=0, keepdims=True)
+        local, _ = panorama_directions(scene, px, py)
+        direction = _rotate(local, rot)
+        origin = np.broadcast_to(m[:3, 3], direction.shape)
+        return np.ascontiguousarray(origin, np.float32), np.ascontiguousarray(direction, np.float32)
     w, h = scene.width, scene.height
     d = max(w, h)
     # Image plane coordinates in units of the larger dimension, shifted.

@@ -268,7 +268,11 @@ def pixel_footprint(scene: Scene, t: np.ndarray, direction: np.ndarray, geo_norm
     ortho_scale / max(W, H)), widened by 1/sqrt(|cos|) on slanted surfaces
     (the geometric mean of the footprint's two axes, |cos| >= 0.05)."""
     d = max(scene.width, scene.height)
-    if scene.camera_type == "ORTHO":
+    if scene.camera_type == "PANO":   # the pixel's angle at the centre (camera.panorama_pixel_angle)
+        from .camera import panorama_pixel_angle
+        width = (np.asarray(t, np.float32) + np.float32(scene.clip_start)) * np.float32(
+            panorama_pixel_angle(scene))
+    elif scene.camera_type == "ORTHO":
         width = np.full(t.shape[0], scene.camera_ortho_scale / d, np.float32)
     else:
         width = (np.asarray(t, np.float32) + np.float32(scene.clip_start)) * np.float32(
@@ -629,8 +633,10 @@ class Renderer:
                 origin, direction = thin_lens_rays(scene, origin, direction, lens_uv.reshape(-1, 2))
             # Camera rays and their specular continuations (specular.py):
             # the shading points of every sample, sorted by sample.
+            # (a panoramic camera's pixels outside its image: no ray, camera.py)
+            valid = direction.any(axis=1) if scene.camera_type == "PANO" else None
             paths = trace_camera_paths(scene, self.tracer, self.tri_normal_geo, origin, direction,
-                                       surface_points, settings.path_limits(), self.offset_scale)
+                                       surface_points, settings.path_limits(), self.offset_scale, valid)
             points, point_sample = paths.points, paths.sample
         if setup.vpls is not None and len(setup.vpls) and setup.clamped_energy is None and len(points):
             with timer("vpl_generation"):

@@ -74,7 +74,15 @@ _OPTIONAL_SCALARS = {"n_vpl": 0, "vpl_clamp": 0.0,
                      "camera_aperture_radius": 0.0, "camera_focus_distance": 10.0,
                      "camera_aperture_blades": 0, "camera_aperture_rotation": 0.0,
                      # the light group of the world's background seen (lightsets.py), -1: none
-                     "world_light_group": -1}
+                     "world_light_group": -1,
+                     # panoramic cameras (camera_type "PANO", camera.panorama_directions):
+                     # Cycles' type, the equirectangular ranges (radians), the
+                     # fisheyes' fov (radians), lens and sensor after the fit (mm)
+                     "camera_panorama_type": "EQUIRECTANGULAR",
+                     "camera_latitude_min": -0.5 * math.pi, "camera_latitude_max": 0.5 * math.pi,
+                     "camera_longitude_min": -math.pi, "camera_longitude_max": math.pi,
+                     "camera_fisheye_fov": math.pi, "camera_fisheye_lens": 10.5,
+                     "camera_sensor_width": 36.0, "camera_sensor_height": 24.0}
 # Per-material arrays added within version 1 (lightcuts_core/surface.py):
 # name -> (dtype, shape pattern, value of every row when absent).
 _OPTIONAL_MATERIAL_ARRAYS = {
@@ -147,6 +155,19 @@ class Scene:
     camera_focus_distance: float = 10.0
     camera_aperture_blades: int = 0
     camera_aperture_rotation: float = 0.0
+    # Panoramic cameras (camera_type "PANO"; camera.panorama_directions):
+    # one of camera.PANORAMA_TYPES, Blender's latitude/longitude ranges
+    # (radians), fisheye fov (radians) and lens (mm), the sensor (mm) as
+    # Cycles fits it to the image (both dimensions).
+    camera_panorama_type: str = "EQUIRECTANGULAR"
+    camera_latitude_min: float = -0.5 * math.pi
+    camera_latitude_max: float = 0.5 * math.pi
+    camera_longitude_min: float = -math.pi
+    camera_longitude_max: float = math.pi
+    camera_fisheye_fov: float = math.pi
+    camera_fisheye_lens: float = 10.5
+    camera_sensor_width: float = 36.0
+    camera_sensor_height: float = 24.0
     width: int = 320
     height: int = 240
     clip_start: float = 1e-3
@@ -400,8 +421,10 @@ class Scene:
             raise SceneError("omni_spot_blend: must lie in [0, 1]")
         if np.any(self.omni_spot_cos_half >= 1):
             raise SceneError("omni_spot_cos_half: a spot cone needs an angle > 0 (cos_half < 1)")
-        if self.camera_type not in ("PERSP", "ORTHO"):
-            raise SceneError(f"camera_type: expected 'PERSP' or 'ORTHO', got {self.camera_type!r}")
+        if self.camera_type not in ("PERSP", "ORTHO", "PANO"):
+            raise SceneError(f"camera_type: expected 'PERSP', 'ORTHO' or 'PANO', got {self.camera_type!r}")
+        if self.camera_type == "PANO":
+            self._validate_panorama()
         if self.width <= 0 or self.height <= 0:
             raise SceneError(f"width/height: resolution must be positive, got {self.width}x{self.height}")
         if self.width * self.height > 16384 * 16384:
@@ -446,6 +469,28 @@ class Scene:
         if self.tri_object is None:
             return np.zeros(np.shape(tri), np.int32)
         return self.object_pass_index[self.tri_object[tri]]
+
+    def _validate_panorama(self) -> None:
+        """A panoramic camera's fields (camera.panorama_directions)."""
+        from .camera import PANORAMA_TYPES
+        kind = str(self.camera_panorama_type)
+        if kind not in PANORAMA_TYPES:
+            raise SceneError(f"camera_panorama_type: expected one of {PANORAMA_TYPES}, got {kind!r}")
+        if self.camera_window_matrix is not None:
+            raise SceneError("camera_window_matrix: a panoramic camera has no view matrices")
+        if self.camera_aperture_radius > 0:
+            raise SceneError("camera_aperture_radius: depth of field is not rendered with a panoramic camera")
+        if kind == "EQUIRECTANGULAR":
+            for lo, hi in (("camera_latitude_min", "camera_latitude_max"),
+                           ("camera_longitude_min", "camera_longitude_max")):
+                if getattr(self, lo) == getattr(self, hi):
+                    raise SceneError(f"{lo}/{hi}: an empty range ({getattr(self, lo)})")
+        if kind.startswith("FISHEYE") and not 0 < self.camera_fisheye_fov <= 2 * math.pi + 1e-6:
+            raise SceneError(f"camera_fisheye_fov: must lie in (0, 2 pi], got {self.camera_fisheye_fov}")
+        if kind == "FISHEYE_EQUISOLID":
+            for name in ("camera_fisheye_lens", "camera_sensor_width", "camera_sensor_height"):
+                if not getattr(self, name) > 0:
+                    raise SceneError(f"{name}: must be positive, got {getattr(self, name)}")
 
     def _validate_camera_matrices(self) -> None:
         present = [getattr(self, name) is not None for name in _OPTIONAL_CAMERA_MATRICES]
@@ -567,7 +612,9 @@ def _fmt(pattern) -> str:
 
 
 CAMERA_FIELDS = ("camera_to_world", "camera_type", "camera_fov", "camera_ortho_scale", "camera_shift",
-                 "width", "height", "clip_start", "clip_end") + _OPTIONAL_CAMERA_MATRICES
+                 "width", "height", "clip_start", "clip_end") + _OPTIONAL_CAMERA_MATRICES + tuple(
+                     name for name in _OPTIONAL_SCALARS if name.startswith("camera_") and "aperture" not in name
+                     and "focus" not in name)
 
 
 def with_camera(scene: Scene, camera: Scene) -> Scene:

@@ -138,7 +138,12 @@ def camera_clip(scene, origin: np.ndarray, direction: np.ndarray):
     plane (R,3) float32, tmax (R,) float32 beyond which hits are clipped).
     Planes clip_start and clip_end along the view axis (-Z of the camera):
     t_near = clip_start / z, t_far = (clip_end - clip_start) / z from there,
-    z = dot(direction, view axis)."""
+    z = dot(direction, view axis). A panoramic camera clips along the ray
+    (z = 1: Cycles' P += nearclip D, tmax = farclip - nearclip)."""
+    if scene.camera_type == "PANO":
+        origin = origin + direction * np.float32(scene.clip_start)
+        tmax = np.full(origin.shape[0], scene.clip_end - scene.clip_start, np.float32)
+        return np.ascontiguousarray(origin, np.float32), tmax
     m = np.asarray(scene.camera_to_world, np.float64)
     axis = -m[:3, 2] / np.linalg.norm(m[:3, 2])
     z = np.maximum(direction.astype(np.float64) @ axis, 1e-12)
@@ -222,12 +227,16 @@ def _concat_points(parts: list) -> ShadingPoints:
 
 
 def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface_points,
-                       limits: PathLimits | None = None, offset: float = 0.0) -> CameraPaths:
+                       limits: PathLimits | None = None, offset: float = 0.0,
+                       valid: np.ndarray | None = None) -> CameraPaths:
     """Trace S camera rays (origin, direction (S,3) float32, one per sample)
     and their specular continuations as a wavefront (module docstring).
     surface_points: render.surface_points (hits -> ShadingPoints and the
     SurfaceSample). offset: distance continued rays start off the surface
-    (shadow.shadow_offset)."""
+    (shadow.shadow_offset). valid (S,) bool: the samples that have a ray
+    (None: all); the others are not traced (no light, no background: black
+    and, as Cycles 5.0.1 leaves them, measured, alpha 1 with the film
+    transparent or not: a panoramic camera's pixels outside its image circle)."""
     limits = (limits or PathLimits()).validate()
     n_samples = origin.shape[0]
     emission = np.zeros((n_samples, 3))
@@ -236,17 +245,20 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
     world = np.asarray(scene.world_color, np.float64)
 
     # The wavefront: one row per ray in flight.
-    sample = np.arange(n_samples, dtype=np.int64)
-    beta = np.ones((n_samples, 3))
-    glossy = np.zeros(n_samples, np.int64)
-    transmission = np.zeros(n_samples, np.int64)
-    transparent = np.zeros(n_samples, np.int64)
-    bounces = np.zeros(n_samples, np.int64)
-    shade = np.ones(n_samples, bool)        # within the limits: shading points
-    straight = np.ones(n_samples, bool)     # camera ray or alpha continuations only
-    kind = np.full(n_samples, AREA_CAMERA, np.int32)   # which rays see which area lights
+    sample = np.arange(n_samples, dtype=np.int64) if valid is None else np.flatnonzero(valid)
+    n_rays = sample.size
+    beta = np.ones((n_rays, 3))
+    glossy = np.zeros(n_rays, np.int64)
+    transmission = np.zeros(n_rays, np.int64)
+    transparent = np.zeros(n_rays, np.int64)
+    bounces = np.zeros(n_rays, np.int64)
+    shade = np.ones(n_rays, bool)        # within the limits: shading points
+    straight = np.ones(n_rays, bool)     # camera ray or alpha continuations only
+    kind = np.full(n_rays, AREA_CAMERA, np.int32)   # which rays see which area lights
     camera = True
     first = (np.zeros(0, np.int64), np.zeros(0, np.int32), _concat_points([]))
+    if valid is not None:
+        origin, direction = origin[sample], direction[sample]
     org, tmax = camera_clip(scene, origin, direction)
     dirn = np.ascontiguousarray(direction, np.float32)
     point_parts, sample_parts, primary_parts = [], [], []
@@ -290,7 +302,7 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
             np.add.at(escaped, sample[s], beta[s].mean(1))
         hit, points, surf = surface_points(scene, tri_normal_geo, org, dirn, hits)
         if camera:
-            first = (hit, hits.tri[hit], points)
+            first = (sample[hit], hits.tri[hit], points)
         if hit.size == 0:
             break
         hs, hb = sample[hit], beta[hit]

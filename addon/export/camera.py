@@ -6,6 +6,15 @@ dimension, ``camera_ortho_scale`` the extent across the larger dimension and
 ``camera_shift`` is in units of the larger dimension. Blender measures the
 sensor, the ortho scale and the shift across the *sensor-fit* dimension
 (AUTO = the larger one), so HORIZONTAL/VERTICAL fits are converted here.
+
+Panoramic cameras (Camera > Type Panoramic): Equirectangular (latitude and
+longitude ranges), Fisheye Equidistant (field of view), Fisheye Equisolid
+(lens, field of view, sensor) and Mirror Ball are exported as Cycles syncs
+them (``panorama``) and rendered as Cycles maps film to directions
+(lightcuts_core/camera.py); the other types (Equiangular Cubemap Face,
+Fisheye Lens Polynomial, Central Cylindrical) warn and render as
+perspective, and depth of field is not rendered with a panoramic camera
+(unsupported.py warns).
 """
 
 from __future__ import annotations
@@ -93,16 +102,48 @@ def export_camera(scene, width: int, height: int, camera_object=None) -> tuple[d
     elif cam.type == 'ORTHO':
         out["camera_type"] = "ORTHO"
         out["camera_ortho_scale"] = float(cam.ortho_scale) * ratio
+    elif getattr(cam, "panorama_type", "") in PANORAMA_TYPES:
+        out.update(panorama(cam, w_extent, h_extent))
     else:
         kind = getattr(cam, "panorama_type", "") or cam.type
-        warnings.append(f"Camera '{ob.name}': panoramic cameras ({kind}) are not supported; rendering as "
-                        "perspective")
+        warnings.append(f"Camera '{ob.name}': the panoramic type {kind} is not supported (equirectangular, "
+                        "fisheye equidistant and equisolid and mirror ball are); rendering as perspective")
         out["camera_type"] = "PERSP"
         out["camera_fov"] = 2.0 * math.atan(0.5 * sensor / cam.lens * ratio)
     if out["camera_type"] == "PERSP" and not (0.0 < out["camera_fov"] < math.pi - 1e-6):
         raise ExportError(f"Camera '{ob.name}': field of view out of range")
-    out.update(depth_of_field(ob, cam, camera_to_world, warnings))
+    if out["camera_type"] != "PANO":   # (a panoramic camera's depth of field: unsupported.py warns)
+        out.update(depth_of_field(ob, cam, camera_to_world, warnings))
     return out, warnings
+
+
+# Blender's panorama_type values the core renders (lightcuts_core.camera)
+PANORAMA_TYPES = ("EQUIRECTANGULAR", "FISHEYE_EQUIDISTANT", "FISHEYE_EQUISOLID", "MIRRORBALL")
+
+
+def panorama(cam, w_extent: float, h_extent: float) -> dict:
+    """The fields of a panoramic camera as Cycles syncs them
+    (blender/camera.cpp): the type and its ranges, fov and lens as set;
+    the shift in film units (an F12 render's panorama viewplane is [0,1]^2,
+    offset by shift_x, shift_y); the fisheye sensor fitted as Cycles does:
+    the fit dimension (AUTO: the larger one, with the sensor width) gets
+    the sensor size, the other that size times its share of the image."""
+    if cam.sensor_fit == 'AUTO':
+        horizontal, size = w_extent > h_extent, float(cam.sensor_width)
+    elif cam.sensor_fit == 'HORIZONTAL':
+        horizontal, size = True, float(cam.sensor_width)
+    else:
+        horizontal, size = False, float(cam.sensor_height)
+    if horizontal:
+        sensor_w, sensor_h = size, size * h_extent / w_extent
+    else:
+        sensor_w, sensor_h = size * w_extent / h_extent, size
+    return {"camera_type": "PANO", "camera_panorama_type": str(cam.panorama_type),
+            "camera_shift": np.array([cam.shift_x, cam.shift_y], np.float64),
+            "camera_latitude_min": float(cam.latitude_min), "camera_latitude_max": float(cam.latitude_max),
+            "camera_longitude_min": float(cam.longitude_min), "camera_longitude_max": float(cam.longitude_max),
+            "camera_fisheye_fov": float(cam.fisheye_fov), "camera_fisheye_lens": float(cam.fisheye_lens),
+            "camera_sensor_width": sensor_w, "camera_sensor_height": sensor_h}
 
 
 def depth_of_field(ob, cam, camera_to_world: np.ndarray, warnings: list) -> dict:

@@ -98,8 +98,8 @@ def _set_dof_ratio(scene):
 def _set_panoramic(scene):
     cam = scene.camera.data
     cam.type = 'PANO'
-    cam.panorama_type = 'FISHEYE_EQUISOLID'
-    return ("Camera", "panoramic", "FISHEYE_EQUISOLID")
+    cam.panorama_type = 'FISHEYE_LENS_POLYNOMIAL'    # (equirectangular, fisheyes, mirror ball: rendered)
+    return ("Camera", "panoramic", "FISHEYE_LENS_POLYNOMIAL")
 
 
 def _set_collection_indirect_only(scene):

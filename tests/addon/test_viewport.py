@@ -415,3 +415,29 @@ def test_preview_renders_through_the_engine(addon, empty_scene, what):
     assert record["stats"].lights <= 2 * engine.PREVIEW_LIGHT_BUDGET + 2 * engine.PREVIEW_EMISSION_BUDGET
     pixels = np.array(item.preview.image_pixels_float[:])
     assert pixels.size == size[0] * size[1] * 4 and pixels.max() > 0
+
+
+def test_camera_view_of_a_panoramic_camera_renders_and_says_so(addon, empty_scene):
+    """A camera view through a panoramic camera renders the region's
+    projection (no error) and the status bar says F12 renders the panorama."""
+    from lightcuts_addon.viewport import panoramic_note
+    _room(empty_scene)
+    cam = empty_scene.camera
+    cam.data.type = 'PANO'
+    cam.data.panorama_type = 'FISHEYE_EQUIDISTANT'
+    vp = _Viewport(empty_scene, 48, 36)
+    try:
+        final = vp.final()
+        vp.state.note = panoramic_note(SimpleNamespace(view_perspective='CAMERA'), empty_scene)
+        status = vp.state.status()
+    finally:
+        vp.close()
+    assert vp.state.error is None and final.image.shape[:2] == (36, 48)
+    assert np.isfinite(final.image).all() and final.image[..., :3].max() > 0
+    assert "Camera" in status and "FISHEYE_EQUIDISTANT" in status and "F12" in status
+    assert panoramic_note(SimpleNamespace(view_perspective='PERSP'), empty_scene) == ""
+    # F12 renders the fisheye: the corners outside its circle are black
+    f12 = render_lightcuts()
+    assert f12["error"] is None
+    img = f12["result"].radiance
+    assert img[0, 0].max() == 0 and img[-1, -1].max() == 0 and img[18, 24].max() > 0
