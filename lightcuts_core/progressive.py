@@ -41,8 +41,9 @@ visibility grid (a view-independent preprocess of seconds) is never built
 here: a session renders without it so that no preprocess delays the first
 image.
 
-``stats`` counts ``bvh_builds``, ``forest_builds``, ``forest_refits``,
-``passes`` and ``restarts`` (the tests check that moving a light rebuilds no BVH).
+``stats`` (a SessionStats) counts ``bvh_builds``, ``forest_builds``,
+``forest_refits``, ``passes`` and ``restarts`` (the tests check that moving
+a light rebuilds no BVH).
 """
 
 from __future__ import annotations
@@ -161,6 +162,19 @@ def pass_camera(scene: Scene, stride: int) -> Scene:
     return dataclasses.replace(scene, width=w, height=h)
 
 
+@dataclasses.dataclass
+class SessionStats:
+    """What a ProgressiveSession did since it started (counts): BVHs built,
+    light forests built and refitted (LightForest.refit), passes finished,
+    restarts (a change of view, scene or settings)."""
+
+    bvh_builds: int = 0
+    forest_builds: int = 0
+    forest_refits: int = 0
+    passes: int = 0
+    restarts: int = 0
+
+
 class ProgressiveSession:
     """Renders ``scene`` progressively in a background thread (module
     docstring). ``strides``: coarse to fine, ending with 1."""
@@ -190,7 +204,7 @@ class ProgressiveSession:
         self._stopping = False
         self._latest: Pass | None = None
         self.error: BaseException | None = None
-        self.stats = {"bvh_builds": 0, "forest_builds": 0, "forest_refits": 0, "passes": 0, "restarts": 0}
+        self.stats = SessionStats()
         self._thread = threading.Thread(target=self._run, name="lightcuts-progressive", daemon=True)
 
     # -- control (any thread) --------------------------------------------------
@@ -269,7 +283,7 @@ class ProgressiveSession:
 
     def _restart(self) -> None:
         self._generation += 1
-        self.stats["restarts"] += 1
+        self.stats.restarts += 1
         self._cv.notify_all()
 
     def _changed(self, generation: int) -> bool:
@@ -296,8 +310,8 @@ class ProgressiveSession:
                         renderer.close()
                         renderer = None
                     renderer = self._renderer_factory(scene, threads=settings.threads, seed=settings.seed)
-                    self.stats["bvh_builds"] += 1
-                    self.stats["forest_builds"] += 1
+                    self.stats.bvh_builds += 1
+                    self.stats.forest_builds += 1
                 elif changed:
                     # Lights moved: the coarse passes refine the last forest
                     # refitted to them (LightForest.refit, milliseconds);
@@ -306,10 +320,10 @@ class ProgressiveSession:
                     forest = renderer.forest.refit(scene) if lights_changed(renderer.scene, scene) else None
                     if forest is not None:
                         renderer.update_scene(scene, forest=forest)
-                        self.stats["forest_refits"] += 1
+                        self.stats.forest_refits += 1
                         refitted = True
                     elif renderer.update_scene(scene):
-                        self.stats["forest_builds"] += 1
+                        self.stats.forest_builds += 1
                 self._render_passes(renderer, scene, settings, generation, t0, refitted)
                 with self._cv:
                     if self._generation == generation:
@@ -335,7 +349,7 @@ class ProgressiveSession:
                 # passes refine the refitted one (a change during them
                 # waits for no build).
                 renderer.update_scene(scene, forest=LightForest.build(scene, seed=renderer.seed))
-                self.stats["forest_builds"] += 1
+                self.stats.forest_builds += 1
                 refitted = False
                 if cancel():
                     return
@@ -354,7 +368,7 @@ class ProgressiveSession:
                 if self._generation != generation:
                     return
                 self._latest = done
-                self.stats["passes"] += 1
+                self.stats.passes += 1
                 self._cv.notify_all()
             if self.on_pass is not None:
                 self.on_pass(done)

@@ -283,34 +283,34 @@ def test_incremental_updates(addon, empty_scene):
         assert vp.redraws >= len(vp.state.session.strides)  # one per pass
         np.testing.assert_array_equal(first.image[..., :3], _expected(vp))
         stats, counts = vp.state.session.stats, vp.state.export.counts
-        assert (stats["bvh_builds"], counts["geometry"], counts["lights"]) == (1, 1, 1), (stats, counts)
+        assert (stats.bvh_builds, counts["geometry"], counts["lights"]) == (1, 1, 1), (stats, counts)
 
         light.location.x += 1.5                     # a light moves
         bpy.context.evaluated_depsgraph_get().update()
         moved = vp.final()
         assert moved.generation >= 1
-        assert stats["bvh_builds"] == 1 and counts["geometry"] == 1 and counts["lights"] == 2
-        assert stats["forest_builds"] == 2
+        assert stats.bvh_builds == 1 and counts["geometry"] == 1 and counts["lights"] == 2
+        assert stats.forest_builds == 2
         np.testing.assert_array_equal(moved.image[..., :3], _expected(vp))
         assert not np.array_equal(moved.image, first.image)
 
         light.data.energy *= 2                     # a light is edited
         bpy.context.evaluated_depsgraph_get().update()
         brighter = vp.final()
-        assert stats["bvh_builds"] == 1 and counts["lights"] == 3
+        assert stats.bvh_builds == 1 and counts["lights"] == 3
         np.testing.assert_allclose(brighter.image[..., :3], 2 * moved.image[..., :3], rtol=1e-4, atol=1e-6)
 
         mat = bpy.data.materials["BoxMat"]          # a material is edited
         mat.node_tree.nodes["Diffuse BSDF"].inputs["Color"].default_value = (0.1, 0.9, 0.1, 1.0)
         bpy.context.evaluated_depsgraph_get().update()
         painted = vp.final()
-        assert stats["bvh_builds"] == 1 and counts["geometry"] == 1 and counts["materials"] >= 1
+        assert stats.bvh_builds == 1 and counts["geometry"] == 1 and counts["materials"] >= 1
         np.testing.assert_array_equal(painted.image[..., :3], _expected(vp))
 
         box.location.x += 0.7                       # an object moves: its triangles alone, a new BVH
         bpy.context.evaluated_depsgraph_get().update()
         shifted = vp.final()
-        assert stats["bvh_builds"] == 2 and counts["geometry"] == 1 and counts["objects"] == 1
+        assert stats.bvh_builds == 2 and counts["geometry"] == 1 and counts["objects"] == 1
         np.testing.assert_array_equal(shifted.image[..., :3], _expected(vp))
         from lightcuts_addon.export.scene import export_scene
         f12 = export_scene(bpy.context.evaluated_depsgraph_get()).scene
@@ -328,7 +328,7 @@ def test_incremental_updates(addon, empty_scene):
         mesh.update()
         bpy.context.evaluated_depsgraph_get().update()
         edited = vp.final()
-        assert stats["bvh_builds"] == 3 and counts["geometry"] == 2 and counts["objects"] == 1
+        assert stats.bvh_builds == 3 and counts["geometry"] == 2 and counts["objects"] == 1
         np.testing.assert_array_equal(edited.image[..., :3], _expected(vp))
     finally:
         vp.close()
@@ -364,7 +364,7 @@ def test_view_change_restarts_and_errors_are_shown(addon, empty_scene):
         wider = RegionView(60, 36, v.view_matrix, v.window_matrix, (0, 0, 60, 36))
         vp.state.set_view(wider)
         p = vp.final()
-        assert p.image.shape[:2] == (36, 60) and vp.state.session.stats["bvh_builds"] == 1
+        assert p.image.shape[:2] == (36, 60) and vp.state.session.stats.bvh_builds == 1
         assert "done" in vp.state.status()
         empty_scene.objects["Light"].hide_render = True   # no light left: an error, no crash
         empty_scene.objects["Light"].data.energy = 0.0

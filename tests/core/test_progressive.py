@@ -164,20 +164,20 @@ def test_light_move_restarts_without_bvh(room):
         final = session.wait(timeout=120)
         assert final is not None and final.generation == 1
         # the first pass refined the refitted forest, the others a new one
-        assert session.stats["forest_refits"] == 1
-        assert session.stats["bvh_builds"] == 1 and session.stats["forest_builds"] == 2
+        assert session.stats.forest_refits == 1
+        assert session.stats.bvh_builds == 1 and session.stats.forest_builds == 2
         np.testing.assert_array_equal(final.image[..., :3], render(moved, SETTINGS).radiance)
         # a material edit: neither the BVH nor the forest is rebuilt
         painted = dataclasses.replace(moved, mat_diffuse=moved.mat_diffuse[::-1].copy())
         session.update_scene(painted)
         final = session.wait(timeout=120)
-        assert session.stats["bvh_builds"] == 1 and session.stats["forest_builds"] == 2
+        assert session.stats.bvh_builds == 1 and session.stats.forest_builds == 2
         np.testing.assert_array_equal(final.image[..., :3], render(painted, SETTINGS).radiance)
         # geometry: a new BVH
         lifted = dataclasses.replace(painted, tri_vertices=painted.tri_vertices + np.float32(0.05))
         session.update_scene(lifted, geometry=True)
         final = session.wait(timeout=120)
-        assert session.stats["bvh_builds"] == 2
+        assert session.stats.bvh_builds == 2
         np.testing.assert_array_equal(final.image[..., :3], render(lifted, SETTINGS).radiance)
     finally:
         assert session.stop(timeout=5)
@@ -198,7 +198,7 @@ def test_camera_change_restarts(room):
         final = session.wait(timeout=120)
         assert final.image.shape[:2] == (30, 40)
         np.testing.assert_array_equal(final.image[..., :3], render(other, SETTINGS).radiance)
-        assert session.stats["bvh_builds"] == 1 and session.stats["forest_builds"] == 1
+        assert session.stats.bvh_builds == 1 and session.stats.forest_builds == 1
     finally:
         assert session.stop(timeout=5)
 
@@ -247,7 +247,7 @@ def test_stop_within_a_ray_batch():
     assert session.stop(timeout=60)
     late = [t for t in tracers[0].starts if t > t_stop]
     assert len(late) <= SETTINGS.threads, late
-    assert session.error is None and session.stats["passes"] == 1   # (the full pass alone: > 10 s)
+    assert session.error is None and session.stats.passes == 1   # (the full pass alone: > 10 s)
 
 
 def test_change_while_rendering_cancels_the_pass():
@@ -262,7 +262,7 @@ def test_change_while_rendering_cancels_the_pass():
         assert first is not None and first.stride == 16
         # (the old full-resolution pass alone takes > 10 s on a loaded machine)
         assert time.perf_counter() - t0 < 5.0
-        assert session.stats["passes"] == 2  # the old full-resolution pass never finished
+        assert session.stats.passes == 2  # the old full-resolution pass never finished
     finally:
         assert session.stop(timeout=5)
 

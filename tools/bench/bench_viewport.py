@@ -151,8 +151,8 @@ def main(argv=None) -> int:
         wait_final(state.session.generation, first=args.first_only)
         results.append(report(f"lights moved #{run + 1}", t_change, update_s, state.session.generation))
     stats = state.session.stats
-    print(f"session: {stats['bvh_builds']} BVH build(s), {stats['forest_builds']} light forest builds, "
-          f"{stats['passes']} passes; export: {ex.counts}")
+    print(f"session: {stats.bvh_builds} BVH build(s), {stats.forest_builds} light forest builds, "
+          f"{stats.passes} passes; export: {ex.counts}")
     bpy.app.handlers.depsgraph_update_post.remove(handler)
     state.free()
 
