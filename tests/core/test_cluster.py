@@ -122,15 +122,14 @@ def test_cancel_cancels_every_future_and_leaves_no_worker_busy(client, tmp_path)
             asked.append(time.monotonic())
 
     renderer = Renderer(slow, threads=1)
-    t0 = time.monotonic()
     res = renderer.render(settings, progress=progress, cancel=cancel)
     returned = time.monotonic()
     assert res.cancelled and asked
     assert 1 <= res.stats.tiles_done < res.stats.tiles == 4
     assert returned - asked[0] < 2.0, f"cancel took {returned - asked[0]:.2f} s"
-    first_tile = asked[0] - t0
-    if first_tile > 2 * cluster.CANCEL_GRACE:  # (a tile running after the grace: its worker was stopped)
-        assert renderer.tile_runner.stats["workers_restarted"] >= 1
+    # (Whether a tile was still running when the grace ended depends on when
+    # the scheduler handed the next tile out: racy, so the restart rule is
+    # tested on its own below, test_cancel_futures_stops_workers_still_busy.)
     # No task of the render left on the scheduler, none running on a worker.
     left = client.run_on_scheduler(lambda dask_scheduler: [str(k) for k in dask_scheduler.tasks
                                                             if str(k).startswith("lightcuts-tile-")])
@@ -139,6 +138,34 @@ def test_cancel_cancels_every_future_and_leaves_no_worker_busy(client, tmp_path)
     running = client.run(cluster._running_keys, on_error="ignore")
     assert not any(isinstance(keys, list) and keys for keys in running.values()), running
     client.wait_for_workers(2, timeout=120)
+
+
+class _FakeClient:
+    """The three calls cancel_futures makes, on workers whose running keys
+    are given (a worker that never finishes its tile, one that is idle)."""
+
+    def __init__(self, running):
+        self.running, self.cancelled, self.stopped = running, [], []
+
+    def cancel(self, futures, force=False):
+        self.cancelled.extend(futures)
+
+    def run(self, function, workers=None, wait=True, on_error="raise"):
+        if function is cluster._exit_worker:
+            self.stopped.extend(workers)
+            return None
+        return dict(self.running)
+
+
+def test_cancel_futures_stops_workers_still_busy(monkeypatch):
+    monkeypatch.setattr(cluster, "CANCEL_GRACE", 0.05)
+    client = _FakeClient({"tcp://a": ["lightcuts-tile-7"], "tcp://b": [], "tcp://c": ["other-task"]})
+    stats = cluster.cancel_futures(client, ["f1", "f2"], "lightcuts-tile-")
+    assert client.cancelled == ["f1", "f2"]
+    assert client.stopped == ["tcp://a"] and stats["workers_restarted"] == 1
+    idle = _FakeClient({"tcp://a": [], "tcp://b": ["other-task"]})
+    stats = cluster.cancel_futures(idle, ["f1"], "lightcuts-tile-")
+    assert idle.stopped == [] and stats["workers_restarted"] == 0
 
 
 def _moved(scene, dx):
