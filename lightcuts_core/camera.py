@@ -343,8 +343,9 @@ def thin_lens_rays(scene, origin: np.ndarray, direction: np.ndarray, lens_uv: np
     ray leaves the aperture point P = eye + r (x right + y up), r =
     scene.camera_aperture_radius, and passes through the pinhole ray's point
     on the plane of focus, at distance scene.camera_focus_distance along the
-    view axis: Pfocus = o + d * focus / dot(d, forward). Returns float32
-    origin and unit direction."""
+    view axis: Pfocus = o + d * focus / dot(d, forward). A panoramic camera
+    focuses on the sphere of that radius instead (_panorama_lens_rays).
+    Returns float32 origin and unit direction."""
     m = np.asarray(scene.camera_to_world, np.float64)
     rot = m[:3, :3] / np.linalg.norm(m[:3, :3], axis=0, keepdims=True)
     right, up, forward = rot[:, 0], rot[:, 1], -rot[:, 2]
@@ -352,9 +353,36 @@ def thin_lens_rays(scene, origin: np.ndarray, direction: np.ndarray, lens_uv: np
                               float(scene.camera_aperture_rotation)) * float(scene.camera_aperture_radius)
     o = origin.astype(np.float64)
     d = direction.astype(np.float64)
+    if scene.camera_type == "PANO":
+        return _panorama_lens_rays(scene, rot, o, d, lens)
     ft = float(scene.camera_focus_distance) / (d @ forward)          # ft = focus / D.z
     focus = o + d * ft[:, None]                                       # Pfocus = D * ft
     p = o + lens[:, 0:1] * right + lens[:, 1:2] * up                  # P on the aperture
     nd = focus - p
     nd /= np.linalg.norm(nd, axis=1, keepdims=True)                   # D = normalize(Pfocus - P)
+    return np.ascontiguousarray(p, np.float32), np.ascontiguousarray(nd, np.float32)
+
+
+def _panorama_lens_rays(scene, rot, o, d, lens):
+    """Thin-lens rays of a panoramic camera (Cycles' camera_sample_panorama):
+    the plane of focus is the sphere at the focus distance about the eye,
+    Pfocus = o + d focus; the aperture is the disk (or polygon) at the eye
+    perpendicular to the ray, with axes U = normalize(X - dot(d, X) d),
+    V = cross(d, U), X the panorama frame's x axis (the view axis; the mirror
+    ball's: the camera's right, its frame mirrored: V = -cross(d, U)); the ray
+    leaves P = o + lens.x U + lens.y V towards Pfocus. Rows without a ray
+    (d = 0) stay without one."""
+    ball = scene.camera_panorama_type == "MIRRORBALL"
+    axis = rot[:, 0] if ball else -rot[:, 2]
+    focus = o + d * float(scene.camera_focus_distance)                # Pfocus = D focus
+    u = axis - (d @ axis)[:, None] * d                                # U = normalize(X - D.x D)
+    n = np.linalg.norm(u, axis=1, keepdims=True)
+    u = np.where(n > 1e-12, u / np.maximum(n, 1e-300), np.cross(d, rot[:, 1]))   # (d along X: any normal)
+    v = np.cross(d, u) * (-1.0 if ball else 1.0)                      # V = cross(D, U)
+    p = o + lens[:, 0:1] * u + lens[:, 1:2] * v                       # P = U lens.x + V lens.y
+    nd = focus - p
+    length = np.linalg.norm(nd, axis=1, keepdims=True)
+    none = ~d.any(axis=1)
+    nd = np.where(none[:, None], 0.0, nd / np.maximum(length, 1e-300))  # D = normalize(Pfocus - P)
+    p[none] = o[none]
     return np.ascontiguousarray(p, np.float32), np.ascontiguousarray(nd, np.float32)

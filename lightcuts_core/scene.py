@@ -478,8 +478,6 @@ class Scene:
             raise SceneError(f"camera_panorama_type: expected one of {PANORAMA_TYPES}, got {kind!r}")
         if self.camera_window_matrix is not None:
             raise SceneError("camera_window_matrix: a panoramic camera has no view matrices")
-        if self.camera_aperture_radius > 0:
-            raise SceneError("camera_aperture_radius: depth of field is not rendered with a panoramic camera")
         if kind == "EQUIRECTANGULAR":
             for lo, hi in (("camera_latitude_min", "camera_latitude_max"),
                            ("camera_longitude_min", "camera_longitude_max")):

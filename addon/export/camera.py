@@ -13,8 +13,8 @@ longitude ranges), Fisheye Equidistant (field of view), Fisheye Equisolid
 them (``panorama``) and rendered as Cycles maps film to directions
 (lightcuts_core/camera.py); the other types (Equiangular Cubemap Face,
 Fisheye Lens Polynomial, Central Cylindrical) warn and render as
-perspective, and depth of field is not rendered with a panoramic camera
-(unsupported.py warns).
+perspective. Depth of field with a panoramic camera is Cycles' (the same
+aperture from Lens and F-Stop, the sphere of focus: camera.py).
 """
 
 from __future__ import annotations
@@ -112,8 +112,7 @@ def export_camera(scene, width: int, height: int, camera_object=None) -> tuple[d
         out["camera_fov"] = 2.0 * math.atan(0.5 * sensor / cam.lens * ratio)
     if out["camera_type"] == "PERSP" and not (0.0 < out["camera_fov"] < math.pi - 1e-6):
         raise ExportError(f"Camera '{ob.name}': field of view out of range")
-    if out["camera_type"] != "PANO":   # (a panoramic camera's depth of field: unsupported.py warns)
-        out.update(depth_of_field(ob, cam, camera_to_world, warnings))
+    out.update(depth_of_field(ob, cam, camera_to_world, warnings))
     return out, warnings
 
 
@@ -149,7 +148,7 @@ def panorama(cam, w_extent: float, h_extent: float) -> dict:
 def depth_of_field(ob, cam, camera_to_world: np.ndarray, warnings: list) -> dict:
     """The thin-lens fields of a Scene for a camera with Depth of Field on
     ({} without), as Cycles derives them (blender/camera.cpp):
-    aperture radius = lens (m) / (2 f-stop) for perspective cameras,
+    aperture radius = lens (m) / (2 f-stop) for perspective and panoramic cameras,
     1 / (2 f-stop) for orthographic ones; focus distance = the focus
     object's distance along the view axis, |dot(view axis, camera - object)|,
     or Focus Distance; Blades (< 3: round) and Rotation."""

@@ -8,8 +8,7 @@ setting (nothing is dropped silently).
 for which Lightcuts and Cycles render the same image; only settings that
 change a Cycles render are named:
 
-- render: motion blur; depth of field of a panoramic camera (camera.py
-  exports it for perspective and orthographic cameras).
+- render: motion blur.
 - view layer: light groups with indirect light on (their passes hold direct
   light only), and Blender passes switched on that the engine
   does not produce (the passes it writes are listed in ``passes.py``);
@@ -103,16 +102,6 @@ def _render_settings(scene, warnings):
     if r.use_motion_blur:
         warnings.append(f"Motion blur (Render Properties > Motion Blur, shutter {r.motion_blur_shutter:g} "
                         "frames) is not supported: every object is rendered at the frame time")
-
-
-def _camera_settings(scene, warnings):
-    ob = scene.camera
-    if ob is None or ob.type != 'CAMERA':
-        return
-    dof = ob.data.dof
-    if dof.use_dof and ob.data.type == 'PANO':
-        warnings.append(f"Camera '{ob.name}': depth of field of a panoramic camera is not supported: "
-                        "everything is rendered in focus")
 
 
 def _view_layer_settings(view_layer, produced: set, warnings, indirect=False):
@@ -218,7 +207,6 @@ def unsupported_settings(depsgraph, settings=None, produced_passes=()) -> list[s
         settings = getattr(scene, "lightcuts", None)
     indirect = bool(getattr(settings, "use_indirect", False))
     _render_settings(scene, warnings)
-    _camera_settings(scene, warnings)
     _view_layer_settings(depsgraph.view_layer, set(produced_passes), warnings, indirect)
     materials = {}
     for ob in depsgraph.objects:

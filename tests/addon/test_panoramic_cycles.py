@@ -5,7 +5,10 @@ a mirror ball (tests/data/pano_scenes.py), 64 x 48, one sample at the pixel
 centre. Depth and Position equal Cycles' to float precision where both hit
 the same object, the pixels without a ray and the sky are Cycles' (Depth
 1e10, alpha with the film transparent), and the lit image matches Cycles'
-(2,048 samples) within 2% mean relative luminance error.
+(2,048 samples) within 2% mean relative luminance error; with depth of
+field (pano_scenes.DOF: f/0.08, 5 blades, focus on BoxA) the equirectangular
+and mirror-ball images (64 lens samples) match Cycles' (4,096 samples)
+within 2%, and the pinhole image does not.
 
     .venv/bin/python -m pytest -q -s tests/addon/test_panoramic_cycles.py
 """
@@ -26,19 +29,22 @@ import pano_scenes
 from test_passes import read_multilayer_exr
 
 MEAN_REL_ERR = 0.02
+LENS_SAMPLES = 64
 
 
-def _render(kind, tmp_path, transparent):
-    scene = pano_scenes.build_pano_scene(kind)
+def _render(kind, tmp_path, transparent, dof=False):
+    scene = pano_scenes.build_pano_scene(kind, dof)
     scene.render.engine = "LIGHTCUTS"
     scene.render.film_transparent = transparent
     scene.lightcuts.spp = 1
+    if dof:
+        scene.lightcuts.lens_samples = LENS_SAMPLES
     settings = scene.render.image_settings
     settings.media_type = "MULTI_LAYER_IMAGE"
     settings.file_format = "OPEN_EXR_MULTILAYER"
     settings.color_depth = "32"
     scene.view_settings.view_transform = "Standard"
-    path = tmp_path / f"lightcuts_{kind}_{transparent}.exr"
+    path = tmp_path / f"lightcuts_{kind}_{transparent}_{dof}.exr"
     scene.render.filepath = str(path)
     bpy.ops.render.render(write_still=True)
     from lightcuts_addon import engine
@@ -93,3 +99,16 @@ def test_lit_image_matches_cycles(kind, addon, tmp_path):
     # no light where Cycles traced nothing
     dark = ref.max(axis=-1) == 0
     assert np.all(img[dark] == 0)
+
+
+@pytest.mark.parametrize("kind", pano_scenes.DOF_KINDS)
+def test_depth_of_field_matches_cycles(kind, addon, tmp_path):
+    ours, cycles = _render(kind, tmp_path, False, dof=True), _reference(kind, "_dof")
+    img, ref = _pass(ours, "Combined", "RGB"), _pass(cycles, "Combined", "RGB")
+    stats = check_units.compare(img, ref)
+    pinhole = check_units.compare(_pass(_reference(kind), "Combined", "RGB"), ref)
+    print(f"{kind} depth of field: mean |rel err| {100 * stats['mean_rel_err']:.2f}% "
+          f"(p95 {100 * stats['p95_rel_err']:.2f}%), bias {100 * stats['bias']:+.2f}% over {stats['pixels']} px; "
+          f"Cycles' pinhole image against it {100 * pinhole['mean_rel_err']:.2f}%")
+    assert stats["mean_rel_err"] <= MEAN_REL_ERR, stats
+    assert pinhole["mean_rel_err"] > 2 * stats["mean_rel_err"], pinhole   # (the blur is there)

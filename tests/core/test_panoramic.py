@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from lightcuts_core import testscenes
-from lightcuts_core.camera import generate_rays, look_at
+from lightcuts_core.camera import aperture_positions, generate_rays, look_at, thin_lens_rays
 from lightcuts_core.render import RenderSettings, render
 from lightcuts_core.scene import SceneError, load_scene, save_scene
 
@@ -43,6 +43,17 @@ def _scene(kind, width=W, height=H, **extra):
 def _cycles_direction(scene, x, y):
     """Cycles' camera ray direction of raster position (x, y) (y up from the
     bottom edge) in world space, or None (zero: no ray), one pixel at a time."""
+    pano = _cycles_panorama(scene, x, y)
+    if pano is None:
+        return None
+    d, m = pano
+    world = np.asarray(scene.camera_to_world)[:3, :3] @ (m @ np.asarray(d))
+    return world / np.linalg.norm(world)
+
+
+def _cycles_panorama(scene, x, y):
+    """(direction in Cycles' panorama frame, its matrix to the camera frame)
+    of raster position (x, y), or None."""
     u = x / scene.width + scene.camera_shift[0]            # the viewplane [0,1]^2 + shift
     v = y / scene.height + scene.camera_shift[1]
     kind = scene.camera_panorama_type
@@ -77,8 +88,7 @@ def _cycles_direction(scene, x, y):
         i = np.array([0.0, -1.0, 0.0])
         d = 2 * n.dot(i) * n - i
         m = BALL_TO_CAMERA
-    world = np.asarray(scene.camera_to_world)[:3, :3] @ (m @ np.asarray(d))
-    return world / np.linalg.norm(world)
+    return np.asarray(d, np.float64), m
 
 
 @pytest.mark.parametrize("kind", sorted(TYPES))
@@ -162,7 +172,8 @@ def test_panoramic_fields_are_saved(tmp_path):
     ("FISHEYE_EQUIDISTANT", {"camera_fisheye_fov": 0.0}, "camera_fisheye_fov"),
     ("FISHEYE_EQUISOLID", {"camera_fisheye_lens": -1.0}, "camera_fisheye_lens"),
     ("EQUIRECTANGULAR", {"camera_latitude_max": -70 * math.pi / 180}, "camera_latitude"),
-    ("MIRRORBALL", {"camera_aperture_radius": 0.1}, "camera_aperture_radius"),
+    ("MIRRORBALL", {"camera_window_matrix": np.eye(4), "camera_view_matrix": np.eye(4)},
+     "camera_window_matrix"),
 ])
 def test_bad_panoramic_fields_are_refused(kind, fields, what):
     base = testscenes.tiny_scene(W, H)
@@ -170,3 +181,42 @@ def test_bad_panoramic_fields_are_refused(kind, fields, what):
     with pytest.raises(SceneError, match=what):
         dataclasses.replace(base, camera_type="PANO", camera_panorama_type=kind,
                             **{**extra, **fields}).validate()
+
+
+@pytest.mark.parametrize("kind", ["EQUIRECTANGULAR", "FISHEYE_EQUISOLID", "MIRRORBALL"])
+def test_depth_of_field_rays_are_cycles(kind):
+    """Cycles' camera_sample_panorama with an aperture, in its panorama
+    frame: Pfocus = D focus, U = normalize((1,0,0) - D.x D), V =
+    normalize(cross(D, U)), P = U lens.x + V lens.y, D' = normalize(Pfocus - P);
+    then to the world by the camera's matrix (a 5-bladed rotated aperture:
+    a mirrored V would show)."""
+    scene = _scene(kind, camera_aperture_radius=0.2, camera_focus_distance=2.5, camera_aperture_blades=5,
+                   camera_aperture_rotation=0.4)
+    ys, xs = np.mgrid[0:H, 0:W]
+    px, py = xs.ravel() + 0.5, ys.ravel() + 0.5
+    o, d = generate_rays(scene, px, py)
+    rng = np.random.default_rng(3)
+    lens_uv = rng.random((px.size, 2))
+    lo, ld = thin_lens_rays(scene, o, d, lens_uv)
+    lens = aperture_positions(lens_uv, 5, 0.4) * 0.2
+    rot = np.asarray(scene.camera_to_world)[:3, :3]
+    eye = np.asarray(scene.camera_to_world)[:3, 3]
+    checked = 0
+    for k in range(px.size):
+        pano = _cycles_panorama(scene, px[k], H - py[k])
+        if pano is None:
+            assert not ld[k].any()
+            continue
+        dd, m = pano
+        dd = dd / np.linalg.norm(dd)
+        pfocus = dd * 2.5
+        u = np.array([1.0, 0.0, 0.0]) - dd[0] * dd
+        u /= np.linalg.norm(u)
+        v = np.cross(dd, u)
+        v /= np.linalg.norm(v)
+        p = u * lens[k, 0] + v * lens[k, 1]
+        dn = (pfocus - p) / np.linalg.norm(pfocus - p)
+        np.testing.assert_allclose(lo[k], eye + rot @ (m @ p), atol=2e-6)
+        np.testing.assert_allclose(ld[k], rot @ (m @ dn), atol=2e-6)
+        checked += 1
+    assert checked > px.size // 4

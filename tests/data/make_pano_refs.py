@@ -7,7 +7,8 @@ matched-scene settings (direct light only, Gaussian 0.01 px filter: every
 sample at the pixel centre, CPU): one sample for the data passes (Depth,
 Position, Object Index of that sample) -> cycles_pano_<kind>_passes.exr, and
 SAMPLES samples for the image -> cycles_pano_<kind>.exr (Blender's
-multilayer EXR). The film is transparent in the pass render, so that its
+multilayer EXR); with depth of field (pano_scenes.DOF), DOF_SAMPLES
+samples -> cycles_pano_<kind>_dof.exr. The film is transparent in the pass render, so that its
 alpha shows which pixels Cycles traced.
 """
 
@@ -28,10 +29,12 @@ import matched_scenes  # noqa: E402
 import pano_scenes  # noqa: E402
 
 SAMPLES = 2048
+# depth of field (pano_scenes.DOF): the equirectangular and the mirror ball
+DOF_SAMPLES = 4096
 
 
-def render(kind, samples, transparent, out, seed=1):
-    scene = pano_scenes.build_pano_scene(kind)
+def render(kind, samples, transparent, out, seed=1, dof=False):
+    scene = pano_scenes.build_pano_scene(kind, dof)
     matched_scenes.cycles_settings(scene, samples, seed)
     scene.render.film_transparent = transparent
     settings = scene.render.image_settings
@@ -52,6 +55,8 @@ def main(kinds):
         name = kind.lower()
         render(kind, 1, True, os.path.join(HERE, f"cycles_pano_{name}_passes.exr"))
         render(kind, SAMPLES, False, os.path.join(HERE, f"cycles_pano_{name}.exr"))
+    for kind in pano_scenes.DOF_KINDS:
+        render(kind, DOF_SAMPLES, False, os.path.join(HERE, f"cycles_pano_{kind.lower()}_dof.exr"), dof=True)
 
 
 if __name__ == "__main__":

@@ -30,9 +30,13 @@ CAMERAS = {
     "MIRRORBALL": dict(),
 }
 LOCATION, TARGET = (0.2, -2.4, 1.6), (0.0, 0.0, 0.4)
+# depth of field (build_pano_scene(kind, dof=True)): f/0.08 with the 50 mm
+# lens (aperture radius 0.31 m), 5 blades rotated 20 deg, focus object BoxA
+DOF_KINDS = ("EQUIRECTANGULAR", "MIRRORBALL")
+DOF = dict(aperture_fstop=0.08, aperture_blades=5, aperture_rotation=math.radians(20))
 
 
-def build_pano_scene(kind: str):
+def build_pano_scene(kind: str, dof: bool = False):
     if kind not in KINDS:
         raise ValueError(f"kind: expected one of {KINDS}, got {kind!r}")
     scene = matched_scenes.build_scene("point")
@@ -44,6 +48,11 @@ def build_pano_scene(kind: str):
     cam.panorama_type = kind
     for name, value in CAMERAS[kind].items():
         setattr(cam, name, value)
+    if dof:
+        cam.dof.use_dof = True
+        for name, value in DOF.items():
+            setattr(cam.dof, name, value)
+        cam.dof.focus_object = bpy.data.objects["BoxA"]
     layer = bpy.context.view_layer
     layer.use_pass_z = True
     layer.use_pass_position = True
