@@ -576,6 +576,36 @@ class Renderer:
         return RenderResult(zeros(3), zeros(), zeros(), zeros(), zeros(), stats, cancelled=True,
                             block_size=zeros(), emission=zeros(3))
 
+    def _camera_paths(self, scene: Scene, settings: RenderSettings, pixels) -> tuple:
+        """(xs, ys, tile_id (Q,) of the pixels in tile order, so that a tile
+        is a contiguous run; weights (Q*spp,) their samples' filter weights;
+        paths: specular.CameraPaths of every sample, its shading points
+        sorted by sample). pixels: (Q,2) or None (every pixel)."""
+        w, h, ts = scene.width, scene.height, settings.tile_size
+        if pixels is None:
+            ys, xs = np.divmod(np.arange(w * h, dtype=np.int64), w)
+        else:
+            xs, ys = pixels[:, 0].astype(np.int64), pixels[:, 1].astype(np.int64)
+        # Pixels in tile order so that a tile is a contiguous run.
+        tile_id = (ys // ts) * ((w + ts - 1) // ts) + xs // ts
+        order = np.argsort(tile_id, kind="stable")
+        xs, ys, tile_id = xs[order], ys[order], tile_id[order]
+        offsets, lens_uv = camera_samples(scene, settings.spp, settings.lens_samples, settings.seed,
+                                          xs.size)  # (Q, spp, 2)
+        weights = filter_weights(offsets, settings.filter, settings.filter_width).reshape(-1)
+        px = (xs[:, None] + offsets[..., 0]).reshape(-1)
+        py = (ys[:, None] + offsets[..., 1]).reshape(-1)
+        origin, direction = generate_rays(scene, px, py)
+        if lens_uv is not None:  # depth of field: rays through the aperture
+            origin, direction = thin_lens_rays(scene, origin, direction, lens_uv.reshape(-1, 2))
+        # Camera rays and their specular continuations (specular.py):
+        # the shading points of every sample, sorted by sample.
+        # (a panoramic camera's pixels outside its image: no ray, camera.py)
+        valid = direction.any(axis=1) if scene.camera_type == "PANO" else None
+        paths = trace_camera_paths(scene, self.tracer, self.tri_normal_geo, origin, direction,
+                                   surface_points, settings.path_limits(), self.offset_scale, valid)
+        return xs, ys, tile_id, weights, paths
+
     def render(self, settings: RenderSettings | None = None,
                progress: Callable[[float, Tile], None] | None = None,
                cancel: Callable[[], bool] | None = None,
@@ -612,31 +642,8 @@ class Renderer:
         timer = PhaseTimer(times)
         # samples per pixel: spp pixel samples x lens samples (depth of field)
         w, h, spp = scene.width, scene.height, settings.spp * lens_sample_count(scene, settings.lens_samples)
-        ts = settings.tile_size
-
         with timer("camera_rays"):
-            if pixels is None:
-                ys, xs = np.divmod(np.arange(w * h, dtype=np.int64), w)
-            else:
-                xs, ys = pixels[:, 0].astype(np.int64), pixels[:, 1].astype(np.int64)
-            # Pixels in tile order so that a tile is a contiguous run.
-            tile_id = (ys // ts) * ((w + ts - 1) // ts) + xs // ts
-            order = np.argsort(tile_id, kind="stable")
-            xs, ys, tile_id = xs[order], ys[order], tile_id[order]
-            offsets, lens_uv = camera_samples(scene, settings.spp, settings.lens_samples, settings.seed,
-                                              xs.size)  # (Q, spp, 2)
-            weights = filter_weights(offsets, settings.filter, settings.filter_width).reshape(-1)
-            px = (xs[:, None] + offsets[..., 0]).reshape(-1)
-            py = (ys[:, None] + offsets[..., 1]).reshape(-1)
-            origin, direction = generate_rays(scene, px, py)
-            if lens_uv is not None:  # depth of field: rays through the aperture
-                origin, direction = thin_lens_rays(scene, origin, direction, lens_uv.reshape(-1, 2))
-            # Camera rays and their specular continuations (specular.py):
-            # the shading points of every sample, sorted by sample.
-            # (a panoramic camera's pixels outside its image: no ray, camera.py)
-            valid = direction.any(axis=1) if scene.camera_type == "PANO" else None
-            paths = trace_camera_paths(scene, self.tracer, self.tri_normal_geo, origin, direction,
-                                       surface_points, settings.path_limits(), self.offset_scale, valid)
+            xs, ys, tile_id, weights, paths = self._camera_paths(scene, settings, pixels)
             points, point_sample = paths.points, paths.sample
         if setup.vpls is not None and len(setup.vpls) and setup.clamped_energy is None and len(points):
             with timer("vpl_generation"):
