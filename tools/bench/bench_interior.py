@@ -27,8 +27,10 @@ noise in quadrature (e^2 - e_ref^2). Cycles' time to reach Lightcuts'
 error: from the sweep's measured error-vs-time slope (a least-squares
 line of log error against log time over the sweep points, corrected
 errors), extrapolated (or interpolated) to Lightcuts' corrected error;
-the 1/sqrt(spp) law from the nearest point beside it. The script says
-which sweep points the slope comes from.
+the 1/sqrt(spp) law from the nearest point beside it; both in wall and in
+CPU seconds (Lightcuts' CPU includes its worker processes'; on a shared
+machine the CPU figures are the steadier). The script says which sweep
+points the slope comes from.
 """
 
 from __future__ import annotations
@@ -190,17 +192,19 @@ def run_size(width, height, args):
     for n in args.sweep:
         cimg, cwall, ccpu = render_cycles(width, height, n, 7, args.threads, out + f"_cycles_{n}.exr")
         m, r = errors(cimg, ref)
-        rows.append((n, cwall, corrected(m, e_ref)))
+        rows.append((n, cwall, corrected(m, e_ref), ccpu))
         print(f"Cycles {n} spp: {cwall:.1f} s wall, {ccpu:.1f} s CPU; mean relative error {100 * m:.2f}% "
               f"(corr. {100 * corrected(m, e_ref):.2f}%), relative RMSE {100 * r:.2f}% "
               f"(corr. {100 * corrected(r, r_ref):.2f}%)", flush=True)
-    est = time_to_error(rows, lc_mean_c)
-    if est is not None:
+    for label, col, own in (("wall", 1, wall), ("CPU", 3, cpu)):
+        est = time_to_error([(r[0], r[col], r[2]) for r in rows], lc_mean_c)
+        if est is None:
+            continue
         slope, t_slope, n_eq, t_law = est
-        print(f"Cycles to Lightcuts' mean error {100 * lc_mean_c:.2f}% (corr.): measured slope "
-              f"{slope:.3f} (log error / log time over {', '.join(str(r[0]) for r in rows)} spp) -> "
-              f"~{t_slope:.0f} s = x{t_slope / wall:.1f} Lightcuts' wall time; 1/sqrt(spp) from the nearest "
-              f"point -> ~{n_eq:.0f} spp, ~{t_law:.0f} s = x{t_law / wall:.1f}", flush=True)
+        print(f"Cycles to Lightcuts' mean error {100 * lc_mean_c:.2f}% (corr.), {label} seconds: measured "
+              f"slope {slope:.3f} (log error / log time over {', '.join(str(r[0]) for r in rows)} spp) -> "
+              f"~{t_slope:.0f} s = x{t_slope / own:.2f} Lightcuts' {label} time; 1/sqrt(spp) from the "
+              f"nearest point -> ~{n_eq:.0f} spp, ~{t_law:.0f} s = x{t_law / own:.2f}", flush=True)
 
 
 def main(argv=None):
