@@ -29,6 +29,10 @@ y backward, z up), turned into the camera's frame (-Z forward, +Y up):
   the view axis theta = r fov / 2; no ray where r > 1.
 - FISHEYE_EQUISOLID: (a, b) = ((u - 1/2) sensor_w, (v - 1/2) sensor_h) mm,
   theta = 2 asin(r / (2 lens)); no ray where r > 2 lens sin(fov / 4).
+- FISHEYE_LENS_POLYNOMIAL: (a, b) as the equisolid's, theta = -(k0 + k1 r
+  + k2 r^2 + k3 r^3 + k4 r^4); no ray where |theta| > fov / 2.
+- EQUIANGULAR_CUBEMAP_FACE: the direction (1, tan((1 - u) pi/2 - pi/4),
+  tan(v pi/2 - pi/4)) (one face of Google's equi-angular cube map).
 - MIRRORBALL: the view of a mirror ball from far behind the camera: the
   ball's normal (a, -sqrt(1 - a^2 - b^2), b), (a, b) = 2 (u, v) - 1,
   reflects the incoming (0, -1, 0); no ray where a^2 + b^2 > 1.
@@ -92,7 +96,8 @@ def _rotate(local, rot):
     return out
 
 
-PANORAMA_TYPES = ("EQUIRECTANGULAR", "FISHEYE_EQUIDISTANT", "FISHEYE_EQUISOLID", "MIRRORBALL")
+PANORAMA_TYPES = ("EQUIRECTANGULAR", "FISHEYE_EQUIDISTANT", "FISHEYE_EQUISOLID", "MIRRORBALL",
+                  "FISHEYE_LENS_POLYNOMIAL", "EQUIANGULAR_CUBEMAP_FACE")
 
 
 def panorama_directions(scene, px: np.ndarray, py: np.ndarray):
@@ -114,8 +119,21 @@ def panorama_directions(scene, px: np.ndarray, py: np.ndarray):
         theta = (lat0 - lat1) * v - lat0 + 0.5 * math.pi   # theta = range.z v + range.w
         s = np.sin(theta)
         pano = (s * np.cos(phi), s * np.sin(phi), np.cos(theta))
-    elif kind in ("FISHEYE_EQUIDISTANT", "FISHEYE_EQUISOLID"):
-        if kind == "FISHEYE_EQUIDISTANT":
+    elif kind == "EQUIANGULAR_CUBEMAP_FACE":
+        a = np.tan((1.0 - u) * (0.5 * math.pi) - 0.25 * math.pi)   # u' = tan((1 - u) pi/2 - pi/4)
+        b = np.tan(v * (0.5 * math.pi) - 0.25 * math.pi)           # v' = tan(v pi/2 - pi/4)
+        pano = np.stack([np.ones_like(a), a, b])                   # (1, u', v')
+        pano /= np.linalg.norm(pano, axis=0)
+    elif kind in ("FISHEYE_EQUIDISTANT", "FISHEYE_EQUISOLID", "FISHEYE_LENS_POLYNOMIAL"):
+        if kind == "FISHEYE_LENS_POLYNOMIAL":
+            a, b = (u - 0.5) * scene.camera_sensor_width, (v - 0.5) * scene.camera_sensor_height
+            r = np.hypot(a, b)
+            k = [scene.camera_fisheye_polynomial_k0, scene.camera_fisheye_polynomial_k1,
+                 scene.camera_fisheye_polynomial_k2, scene.camera_fisheye_polynomial_k3,
+                 scene.camera_fisheye_polynomial_k4]
+            theta = -(k[0] + r * (k[1] + r * (k[2] + r * (k[3] + r * k[4]))))   # -(k0 + k1 r + ... + k4 r^4)
+            valid = np.abs(theta) <= 0.5 * scene.camera_fisheye_fov
+        elif kind == "FISHEYE_EQUIDISTANT":
             a, b = 2.0 * u - 1.0, 2.0 * v - 1.0
             r = np.hypot(a, b)
             valid = r <= 1.0
@@ -126,7 +144,7 @@ def panorama_directions(scene, px: np.ndarray, py: np.ndarray):
             r = np.hypot(a, b)
             valid = r <= 2.0 * lens * math.sin(0.25 * scene.camera_fisheye_fov)   # r_max = 2 f sin(fov/4)
             theta = 2.0 * np.arcsin(np.minimum(r / (2.0 * lens), 1.0))      # r = 2 f sin(theta/2)
-        phi = np.arctan2(b, a)
+        phi = np.where(r > 0, np.arctan2(b, a), 0.5 * math.pi)     # (Cycles: acos(0) at r = 0)
         s = np.sin(theta)
         pano = (np.cos(theta), -np.cos(phi) * s, np.sin(phi) * s)
     elif kind == "MIRRORBALL":
@@ -162,6 +180,11 @@ def panorama_pixel_angle(scene) -> float:
         return scene.camera_fisheye_fov / min(w, h)
     if kind == "FISHEYE_EQUISOLID":
         return max(scene.camera_sensor_width / w, scene.camera_sensor_height / h) / scene.camera_fisheye_lens
+    if kind == "FISHEYE_LENS_POLYNOMIAL":   # |dtheta/dr| at the centre = |k1|
+        return max(scene.camera_sensor_width / w, scene.camera_sensor_height / h) * max(
+            abs(scene.camera_fisheye_polynomial_k1), 1e-6)
+    if kind == "EQUIANGULAR_CUBEMAP_FACE":
+        return 0.5 * math.pi / min(w, h)
     return 4.0 / min(w, h)
 
 

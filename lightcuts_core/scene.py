@@ -82,7 +82,13 @@ _OPTIONAL_SCALARS = {"n_vpl": 0, "vpl_clamp": 0.0,
                      "camera_latitude_min": -0.5 * math.pi, "camera_latitude_max": 0.5 * math.pi,
                      "camera_longitude_min": -math.pi, "camera_longitude_max": math.pi,
                      "camera_fisheye_fov": math.pi, "camera_fisheye_lens": 10.5,
-                     "camera_sensor_width": 36.0, "camera_sensor_height": 24.0}
+                     "camera_sensor_width": 36.0, "camera_sensor_height": 24.0,
+                     # FISHEYE_LENS_POLYNOMIAL: theta(r) = -(k0 + k1 r + ... + k4 r^4), r in mm
+                     "camera_fisheye_polynomial_k0": -1.1735143743862864e-05,
+                     "camera_fisheye_polynomial_k1": -0.019988736137747765,
+                     "camera_fisheye_polynomial_k2": -3.3525323033245513e-06,
+                     "camera_fisheye_polynomial_k3": 3.0992753181635635e-06,
+                     "camera_fisheye_polynomial_k4": -2.60646473293491e-08}
 # Per-material arrays added within version 1 (lightcuts_core/surface.py):
 # name -> (dtype, shape pattern, value of every row when absent).
 _OPTIONAL_MATERIAL_ARRAYS = {
@@ -168,6 +174,11 @@ class Scene:
     camera_fisheye_lens: float = 10.5
     camera_sensor_width: float = 36.0
     camera_sensor_height: float = 24.0
+    camera_fisheye_polynomial_k0: float = -1.1735143743862864e-05   # (Blender's defaults)
+    camera_fisheye_polynomial_k1: float = -0.019988736137747765
+    camera_fisheye_polynomial_k2: float = -3.3525323033245513e-06
+    camera_fisheye_polynomial_k3: float = 3.0992753181635635e-06
+    camera_fisheye_polynomial_k4: float = -2.60646473293491e-08
     width: int = 320
     height: int = 240
     clip_start: float = 1e-3
@@ -485,8 +496,10 @@ class Scene:
                     raise SceneError(f"{lo}/{hi}: an empty range ({getattr(self, lo)})")
         if kind.startswith("FISHEYE") and not 0 < self.camera_fisheye_fov <= 2 * math.pi + 1e-6:
             raise SceneError(f"camera_fisheye_fov: must lie in (0, 2 pi], got {self.camera_fisheye_fov}")
-        if kind == "FISHEYE_EQUISOLID":
-            for name in ("camera_fisheye_lens", "camera_sensor_width", "camera_sensor_height"):
+        if kind in ("FISHEYE_EQUISOLID", "FISHEYE_LENS_POLYNOMIAL"):
+            names = ("camera_sensor_width", "camera_sensor_height") + (
+                ("camera_fisheye_lens",) if kind == "FISHEYE_EQUISOLID" else ())
+            for name in names:
                 if not getattr(self, name) > 0:
                     raise SceneError(f"{name}: must be positive, got {getattr(self, name)}")
 

@@ -9,11 +9,11 @@ sensor, the ortho scale and the shift across the *sensor-fit* dimension
 
 Panoramic cameras (Camera > Type Panoramic): Equirectangular (latitude and
 longitude ranges), Fisheye Equidistant (field of view), Fisheye Equisolid
-(lens, field of view, sensor) and Mirror Ball are exported as Cycles syncs
-them (``panorama``) and rendered as Cycles maps film to directions
-(lightcuts_core/camera.py); the other types (Equiangular Cubemap Face,
-Fisheye Lens Polynomial, Central Cylindrical) warn and render as
-perspective. Depth of field with a panoramic camera is Cycles' (the same
+(lens, field of view, sensor), Fisheye Lens Polynomial (k0..k4, field of
+view, sensor), Mirror Ball and Equiangular Cubemap Face are exported as
+Cycles syncs them (``panorama``) and rendered as Cycles maps film to
+directions (lightcuts_core/camera.py); Central Cylindrical warns and
+renders as perspective. Depth of field with a panoramic camera is Cycles' (the same
 aperture from Lens and F-Stop, the sphere of focus: camera.py).
 """
 
@@ -107,7 +107,7 @@ def export_camera(scene, width: int, height: int, camera_object=None) -> tuple[d
     else:
         kind = getattr(cam, "panorama_type", "") or cam.type
         warnings.append(f"Camera '{ob.name}': the panoramic type {kind} is not supported (equirectangular, "
-                        "fisheye equidistant and equisolid and mirror ball are); rendering as perspective")
+                        "the fisheyes, mirror ball and equiangular cubemap face are); rendering as perspective")
         out["camera_type"] = "PERSP"
         out["camera_fov"] = 2.0 * math.atan(0.5 * sensor / cam.lens * ratio)
     if out["camera_type"] == "PERSP" and not (0.0 < out["camera_fov"] < math.pi - 1e-6):
@@ -117,7 +117,8 @@ def export_camera(scene, width: int, height: int, camera_object=None) -> tuple[d
 
 
 # Blender's panorama_type values the core renders (lightcuts_core.camera)
-PANORAMA_TYPES = ("EQUIRECTANGULAR", "FISHEYE_EQUIDISTANT", "FISHEYE_EQUISOLID", "MIRRORBALL")
+PANORAMA_TYPES = ("EQUIRECTANGULAR", "FISHEYE_EQUIDISTANT", "FISHEYE_EQUISOLID", "MIRRORBALL",
+                  "FISHEYE_LENS_POLYNOMIAL", "EQUIANGULAR_CUBEMAP_FACE")
 
 
 def panorama(cam, w_extent: float, h_extent: float) -> dict:
@@ -142,7 +143,9 @@ def panorama(cam, w_extent: float, h_extent: float) -> dict:
             "camera_latitude_min": float(cam.latitude_min), "camera_latitude_max": float(cam.latitude_max),
             "camera_longitude_min": float(cam.longitude_min), "camera_longitude_max": float(cam.longitude_max),
             "camera_fisheye_fov": float(cam.fisheye_fov), "camera_fisheye_lens": float(cam.fisheye_lens),
-            "camera_sensor_width": sensor_w, "camera_sensor_height": sensor_h}
+            "camera_sensor_width": sensor_w, "camera_sensor_height": sensor_h,
+            **{f"camera_fisheye_polynomial_k{i}": float(getattr(cam, f"fisheye_polynomial_k{i}"))
+               for i in range(5)}}
 
 
 def depth_of_field(ob, cam, camera_to_world: np.ndarray, warnings: list) -> dict:

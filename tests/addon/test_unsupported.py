@@ -98,8 +98,8 @@ def _set_dof_ratio(scene):
 def _set_panoramic(scene):
     cam = scene.camera.data
     cam.type = 'PANO'
-    cam.panorama_type = 'FISHEYE_LENS_POLYNOMIAL'    # (equirectangular, fisheyes, mirror ball: rendered)
-    return ("Camera", "panoramic", "FISHEYE_LENS_POLYNOMIAL")
+    cam.panorama_type = 'CENTRAL_CYLINDRICAL'    # (equirectangular, fisheyes, mirror ball, cubemap face: rendered)
+    return ("Camera", "panoramic", "CENTRAL_CYLINDRICAL")
 
 
 def _set_collection_indirect_only(scene):

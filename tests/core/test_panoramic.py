@@ -27,6 +27,11 @@ TYPES = {
     "FISHEYE_EQUISOLID": dict(camera_fisheye_fov=math.radians(180), camera_fisheye_lens=9.0,
                               camera_sensor_width=36.0, camera_sensor_height=24.0),
     "MIRRORBALL": dict(),
+    "FISHEYE_LENS_POLYNOMIAL": dict(camera_fisheye_fov=math.radians(150), camera_sensor_width=30.0,
+                                    camera_sensor_height=20.0, camera_fisheye_polynomial_k0=0.001,
+                                    camera_fisheye_polynomial_k1=-0.1, camera_fisheye_polynomial_k2=0.0005,
+                                    camera_fisheye_polynomial_k3=-2e-5, camera_fisheye_polynomial_k4=1e-7),
+    "EQUIANGULAR_CUBEMAP_FACE": dict(camera_shift=np.array([-0.05, 0.02])),
 }
 # Cycles' panorama frame -> Blender's camera frame (blender_camera_matrix's
 # rows: camera = M @ pano)
@@ -63,8 +68,18 @@ def _cycles_panorama(scene, x, y):
                scene.camera_latitude_min - scene.camera_latitude_max, -scene.camera_latitude_min + math.pi / 2)
         phi, theta = rng[0] * u + rng[1], rng[2] * v + rng[3]
         d = (math.sin(theta) * math.cos(phi), math.sin(theta) * math.sin(phi), math.cos(theta))
-    elif kind in ("FISHEYE_EQUIDISTANT", "FISHEYE_EQUISOLID"):
-        if kind == "FISHEYE_EQUIDISTANT":
+    elif kind == "EQUIANGULAR_CUBEMAP_FACE":
+        u = 1.0 - u
+        d = (1.0, math.tan(u * math.pi / 2 - math.pi / 4), math.tan(v * math.pi / 2 - math.pi / 4))
+    elif kind in ("FISHEYE_EQUIDISTANT", "FISHEYE_EQUISOLID", "FISHEYE_LENS_POLYNOMIAL"):
+        if kind == "FISHEYE_LENS_POLYNOMIAL":
+            u, v = (u - 0.5) * scene.camera_sensor_width, (v - 0.5) * scene.camera_sensor_height
+            r = math.sqrt(u * u + v * v)
+            k = [getattr(scene, f"camera_fisheye_polynomial_k{i}") for i in range(5)]
+            theta = -(k[0] + k[1] * r + k[2] * r ** 2 + k[3] * r ** 3 + k[4] * r ** 4)
+            if abs(theta) > 0.5 * scene.camera_fisheye_fov:
+                return None
+        elif kind == "FISHEYE_EQUIDISTANT":
             u, v = (u - 0.5) * 2, (v - 0.5) * 2
             r = math.sqrt(u * u + v * v)
             if r > 1:
@@ -106,7 +121,7 @@ def test_pixel_centre_rays_are_cycles(kind):
             assert not direction[k].any(), (kind, px[k], py[k], direction[k])
         else:
             np.testing.assert_allclose(direction[k], want, atol=2e-6, err_msg=f"{kind} pixel {k}")
-    if kind == "EQUIRECTANGULAR":
+    if kind in ("EQUIRECTANGULAR", "EQUIANGULAR_CUBEMAP_FACE"):
         assert missing == 0
     else:
         assert 0 < missing < px.size // 2, missing   # the corners outside the circle

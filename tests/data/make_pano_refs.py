@@ -55,8 +55,8 @@ def main(kinds):
         name = kind.lower()
         render(kind, 1, True, os.path.join(HERE, f"cycles_pano_{name}_passes.exr"))
         render(kind, SAMPLES, False, os.path.join(HERE, f"cycles_pano_{name}.exr"))
-    for kind in pano_scenes.DOF_KINDS:
-        render(kind, DOF_SAMPLES, False, os.path.join(HERE, f"cycles_pano_{kind.lower()}_dof.exr"), dof=True)
+        if kind in pano_scenes.DOF_KINDS:
+            render(kind, DOF_SAMPLES, False, os.path.join(HERE, f"cycles_pano_{name}_dof.exr"), dof=True)
 
 
 if __name__ == "__main__":

@@ -18,7 +18,8 @@ sys.path[:0] = [os.path.join(HERE, "..", ".."), os.path.join(HERE, "..", "addon"
 
 import matched_scenes  # noqa: E402
 
-KINDS = ("EQUIRECTANGULAR", "FISHEYE_EQUIDISTANT", "FISHEYE_EQUISOLID", "MIRRORBALL")
+KINDS = ("EQUIRECTANGULAR", "FISHEYE_EQUIDISTANT", "FISHEYE_EQUISOLID", "MIRRORBALL",
+         "FISHEYE_LENS_POLYNOMIAL", "EQUIANGULAR_CUBEMAP_FACE")
 # Blender camera settings of each kind (radians, mm); every camera in the
 # same place looking at the boxes
 CAMERAS = {
@@ -28,6 +29,9 @@ CAMERAS = {
     "FISHEYE_EQUIDISTANT": dict(fisheye_fov=math.radians(160)),
     "FISHEYE_EQUISOLID": dict(fisheye_fov=math.radians(180), fisheye_lens=8.0),
     "MIRRORBALL": dict(),
+    # (Blender's default k0, k2..k4; k1 steeper, so that the corners fall outside 180 degrees)
+    "FISHEYE_LENS_POLYNOMIAL": dict(fisheye_fov=math.radians(180), fisheye_polynomial_k1=-0.08),
+    "EQUIANGULAR_CUBEMAP_FACE": dict(shift_x=-0.04),
 }
 LOCATION, TARGET = (0.2, -2.4, 1.6), (0.0, 0.0, 0.4)
 # depth of field (build_pano_scene(kind, dof=True)): f/0.08 with the 50 mm
