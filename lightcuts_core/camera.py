@@ -33,6 +33,10 @@ y backward, z up), turned into the camera's frame (-Z forward, +Y up):
   + k2 r^2 + k3 r^3 + k4 r^4); no ray where |theta| > fov / 2.
 - EQUIANGULAR_CUBEMAP_FACE: the direction (1, tan((1 - u) pi/2 - pi/4),
   tan(v pi/2 - pi/4)) (one face of Google's equi-angular cube map).
+- CENTRAL_CYLINDRICAL: the direction (cos theta, sin theta, z) towards the
+  cylinder of radius 1 about the vertical axis, theta = -(u_min + u (u_max -
+  u_min)) (the angle to the right of the view axis), z = v_min + v (v_max -
+  v_min) (Blender's height range over its radius).
 - MIRRORBALL: the view of a mirror ball from far behind the camera: the
   ball's normal (a, -sqrt(1 - a^2 - b^2), b), (a, b) = 2 (u, v) - 1,
   reflects the incoming (0, -1, 0); no ray where a^2 + b^2 > 1.
@@ -97,7 +101,7 @@ def _rotate(local, rot):
 
 
 PANORAMA_TYPES = ("EQUIRECTANGULAR", "FISHEYE_EQUIDISTANT", "FISHEYE_EQUISOLID", "MIRRORBALL",
-                  "FISHEYE_LENS_POLYNOMIAL", "EQUIANGULAR_CUBEMAP_FACE")
+                  "FISHEYE_LENS_POLYNOMIAL", "EQUIANGULAR_CUBEMAP_FACE", "CENTRAL_CYLINDRICAL")
 
 
 def panorama_directions(scene, px: np.ndarray, py: np.ndarray):
@@ -119,6 +123,11 @@ def panorama_directions(scene, px: np.ndarray, py: np.ndarray):
         theta = (lat0 - lat1) * v - lat0 + 0.5 * math.pi   # theta = range.z v + range.w
         s = np.sin(theta)
         pano = (s * np.cos(phi), s * np.sin(phi), np.cos(theta))
+    elif kind == "CENTRAL_CYLINDRICAL":
+        theta = -(scene.camera_cylinder_u_min + u * (scene.camera_cylinder_u_max - scene.camera_cylinder_u_min))
+        z = scene.camera_cylinder_v_min + v * (scene.camera_cylinder_v_max - scene.camera_cylinder_v_min)
+        pano = np.stack([np.cos(theta), np.sin(theta), z])          # (cos theta, sin theta, z)
+        pano /= np.linalg.norm(pano, axis=0)
     elif kind == "EQUIANGULAR_CUBEMAP_FACE":
         a = np.tan((1.0 - u) * (0.5 * math.pi) - 0.25 * math.pi)   # u' = tan((1 - u) pi/2 - pi/4)
         b = np.tan(v * (0.5 * math.pi) - 0.25 * math.pi)           # v' = tan(v pi/2 - pi/4)
@@ -185,6 +194,9 @@ def panorama_pixel_angle(scene) -> float:
             abs(scene.camera_fisheye_polynomial_k1), 1e-6)
     if kind == "EQUIANGULAR_CUBEMAP_FACE":
         return 0.5 * math.pi / min(w, h)
+    if kind == "CENTRAL_CYLINDRICAL":
+        return max(abs(scene.camera_cylinder_u_max - scene.camera_cylinder_u_min) / w,
+                   abs(scene.camera_cylinder_v_max - scene.camera_cylinder_v_min) / h)
     return 4.0 / min(w, h)
 
 

@@ -88,7 +88,10 @@ _OPTIONAL_SCALARS = {"n_vpl": 0, "vpl_clamp": 0.0,
                      "camera_fisheye_polynomial_k1": -0.019988736137747765,
                      "camera_fisheye_polynomial_k2": -3.3525323033245513e-06,
                      "camera_fisheye_polynomial_k3": 3.0992753181635635e-06,
-                     "camera_fisheye_polynomial_k4": -2.60646473293491e-08}
+                     "camera_fisheye_polynomial_k4": -2.60646473293491e-08,
+                     # CENTRAL_CYLINDRICAL: the angle range (radians), the height range over the radius
+                     "camera_cylinder_u_min": -math.pi, "camera_cylinder_u_max": math.pi,
+                     "camera_cylinder_v_min": -1.0, "camera_cylinder_v_max": 1.0}
 # Per-material arrays added within version 1 (lightcuts_core/surface.py):
 # name -> (dtype, shape pattern, value of every row when absent).
 _OPTIONAL_MATERIAL_ARRAYS = {
@@ -179,6 +182,10 @@ class Scene:
     camera_fisheye_polynomial_k2: float = -3.3525323033245513e-06
     camera_fisheye_polynomial_k3: float = 3.0992753181635635e-06
     camera_fisheye_polynomial_k4: float = -2.60646473293491e-08
+    camera_cylinder_u_min: float = -math.pi     # (CENTRAL_CYLINDRICAL: Blender's ranges,
+    camera_cylinder_u_max: float = math.pi      # the heights divided by the radius)
+    camera_cylinder_v_min: float = -1.0
+    camera_cylinder_v_max: float = 1.0
     width: int = 320
     height: int = 240
     clip_start: float = 1e-3

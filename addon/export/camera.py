@@ -10,10 +10,11 @@ sensor, the ortho scale and the shift across the *sensor-fit* dimension
 Panoramic cameras (Camera > Type Panoramic): Equirectangular (latitude and
 longitude ranges), Fisheye Equidistant (field of view), Fisheye Equisolid
 (lens, field of view, sensor), Fisheye Lens Polynomial (k0..k4, field of
-view, sensor), Mirror Ball and Equiangular Cubemap Face are exported as
-Cycles syncs them (``panorama``) and rendered as Cycles maps film to
-directions (lightcuts_core/camera.py); Central Cylindrical warns and
-renders as perspective. Depth of field with a panoramic camera is Cycles' (the same
+view, sensor), Mirror Ball, Equiangular Cubemap Face and Central
+Cylindrical (angle and height ranges, radius) are exported as Cycles syncs
+them (``panorama``) and rendered as Cycles maps film to directions
+(lightcuts_core/camera.py); a panoramic type this build does not know
+warns and renders as perspective. Depth of field with a panoramic camera is Cycles' (the same
 aperture from Lens and F-Stop, the sphere of focus: camera.py).
 """
 
@@ -118,7 +119,7 @@ def export_camera(scene, width: int, height: int, camera_object=None) -> tuple[d
 
 # Blender's panorama_type values the core renders (lightcuts_core.camera)
 PANORAMA_TYPES = ("EQUIRECTANGULAR", "FISHEYE_EQUIDISTANT", "FISHEYE_EQUISOLID", "MIRRORBALL",
-                  "FISHEYE_LENS_POLYNOMIAL", "EQUIANGULAR_CUBEMAP_FACE")
+                  "FISHEYE_LENS_POLYNOMIAL", "EQUIANGULAR_CUBEMAP_FACE", "CENTRAL_CYLINDRICAL")
 
 
 def panorama(cam, w_extent: float, h_extent: float) -> dict:
@@ -134,6 +135,7 @@ def panorama(cam, w_extent: float, h_extent: float) -> dict:
         horizontal, size = True, float(cam.sensor_width)
     else:
         horizontal, size = False, float(cam.sensor_height)
+    radius = max(float(cam.central_cylindrical_radius), 1e-12)
     if horizontal:
         sensor_w, sensor_h = size, size * h_extent / w_extent
     else:
@@ -145,7 +147,12 @@ def panorama(cam, w_extent: float, h_extent: float) -> dict:
             "camera_fisheye_fov": float(cam.fisheye_fov), "camera_fisheye_lens": float(cam.fisheye_lens),
             "camera_sensor_width": sensor_w, "camera_sensor_height": sensor_h,
             **{f"camera_fisheye_polynomial_k{i}": float(getattr(cam, f"fisheye_polynomial_k{i}"))
-               for i in range(5)}}
+               for i in range(5)},
+            "camera_cylinder_u_min": float(cam.central_cylindrical_range_u_min),
+            "camera_cylinder_u_max": float(cam.central_cylindrical_range_u_max),
+            # (Cycles divides the height range by the radius)
+            "camera_cylinder_v_min": float(cam.central_cylindrical_range_v_min) / radius,
+            "camera_cylinder_v_max": float(cam.central_cylindrical_range_v_max) / radius}
 
 
 def depth_of_field(ob, cam, camera_to_world: np.ndarray, warnings: list) -> dict:

@@ -27,8 +27,8 @@ change a Cycles render are named:
   Output; the world: a Volume input connected.
 
 Object types that are not exported at all (volumes, point clouds, the new
-hair curves) are named by the mesh export; the panoramic type not rendered
-(central cylindrical) by the camera export; light-specific limits (spread, square spots, shadows off) by the
+hair curves) are named by the mesh export; a panoramic type this build does not
+know by the camera export; light-specific limits (spread, square spots, shadows off) by the
 light export.
 """
 

@@ -1,8 +1,9 @@
 """Panoramic cameras against Cycles 5.0.1 (tests/data/make_pano_refs.py):
 the point-light scene seen by an equirectangular camera (latitude and
 longitude ranges, shift), an equidistant fisheye, an equisolid fisheye, a
-lens-polynomial fisheye, a mirror ball and an equiangular cubemap face
-(tests/data/pano_scenes.py), 64 x 48, one sample at the pixel
+lens-polynomial fisheye, a mirror ball, an equiangular cubemap face and a
+central cylindrical camera (tests/data/pano_scenes.py: every type of
+Blender 5.0.1), 64 x 48, one sample at the pixel
 centre. Depth and Position equal Cycles' to float precision where both hit
 the same object, the pixels without a ray and the sky are Cycles' (Depth
 1e10, alpha with the film transparent), and the lit image matches Cycles'
@@ -84,7 +85,7 @@ def test_depth_and_position_equal_cycles(kind, addon, tmp_path):
     # float precision on depths of 1-8 m (the perspective pass test: max 1.5e-5)
     assert np.percentile(err_z, 99) <= 1e-4 and err_z.max() <= 1e-3
     assert np.percentile(err_p, 99) <= 5e-5 and err_p.max() <= 5e-4
-    if kind in ("EQUIRECTANGULAR", "EQUIANGULAR_CUBEMAP_FACE"):
+    if kind in ("EQUIRECTANGULAR", "EQUIANGULAR_CUBEMAP_FACE", "CENTRAL_CYLINDRICAL"):
         assert no_ray.sum() == 0
     else:
         assert no_ray.sum() >= 100     # the corners outside the circle

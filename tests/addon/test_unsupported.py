@@ -95,13 +95,6 @@ def _set_dof_ratio(scene):
     return ("Camera", "aperture ratio")
 
 
-def _set_panoramic(scene):
-    cam = scene.camera.data
-    cam.type = 'PANO'
-    cam.panorama_type = 'CENTRAL_CYLINDRICAL'    # (equirectangular, fisheyes, mirror ball, cubemap face: rendered)
-    return ("Camera", "panoramic", "CENTRAL_CYLINDRICAL")
-
-
 def _set_collection_indirect_only(scene):
     # (a collection's Holdout is honoured)
     _collection(scene, "Masked", bpy.data.objects["Box"])
@@ -168,7 +161,7 @@ KINDS = {f.__name__[5:]: f for f in (
     _set_catcher, _set_linking_indirect, _set_volume_visibility,
     _set_light_transmission_visibility, _set_glossy_visibility, _set_light_diffuse_visibility, _set_light_seen,
     _set_diffuse_visibility_indirect, _set_object_light_group, _set_view_layer_light_groups, _set_motion_blur,
-    _set_dof_ratio, _set_panoramic, _set_collection_indirect_only, _set_volume_material, _set_world_volume,
+    _set_dof_ratio, _set_collection_indirect_only, _set_volume_material, _set_world_volume,
     _set_displacement, _set_hair, _set_volume_object, _set_pass_vector, _set_shadow_catcher_pass)}
 
 

@@ -32,6 +32,8 @@ TYPES = {
                                     camera_fisheye_polynomial_k1=-0.1, camera_fisheye_polynomial_k2=0.0005,
                                     camera_fisheye_polynomial_k3=-2e-5, camera_fisheye_polynomial_k4=1e-7),
     "EQUIANGULAR_CUBEMAP_FACE": dict(camera_shift=np.array([-0.05, 0.02])),
+    "CENTRAL_CYLINDRICAL": dict(camera_cylinder_u_min=-2.0, camera_cylinder_u_max=1.5, camera_cylinder_v_min=-1.2,
+                                camera_cylinder_v_max=0.4),
 }
 # Cycles' panorama frame -> Blender's camera frame (blender_camera_matrix's
 # rows: camera = M @ pano)
@@ -68,6 +70,12 @@ def _cycles_panorama(scene, x, y):
                scene.camera_latitude_min - scene.camera_latitude_max, -scene.camera_latitude_min + math.pi / 2)
         phi, theta = rng[0] * u + rng[1], rng[2] * v + rng[3]
         d = (math.sin(theta) * math.cos(phi), math.sin(theta) * math.sin(phi), math.cos(theta))
+    elif kind == "CENTRAL_CYLINDRICAL":
+        # (Cycles' range: (-u_min, -u_max, v_min, v_max); theta = mix(range.x, range.y, u))
+        rng = (-scene.camera_cylinder_u_min, -scene.camera_cylinder_u_max, scene.camera_cylinder_v_min,
+               scene.camera_cylinder_v_max)
+        theta = rng[0] + (rng[1] - rng[0]) * u
+        d = (math.cos(theta), math.sin(theta), rng[2] + (rng[3] - rng[2]) * v)
     elif kind == "EQUIANGULAR_CUBEMAP_FACE":
         u = 1.0 - u
         d = (1.0, math.tan(u * math.pi / 2 - math.pi / 4), math.tan(v * math.pi / 2 - math.pi / 4))
@@ -121,7 +129,7 @@ def test_pixel_centre_rays_are_cycles(kind):
             assert not direction[k].any(), (kind, px[k], py[k], direction[k])
         else:
             np.testing.assert_allclose(direction[k], want, atol=2e-6, err_msg=f"{kind} pixel {k}")
-    if kind in ("EQUIRECTANGULAR", "EQUIANGULAR_CUBEMAP_FACE"):
+    if kind in ("EQUIRECTANGULAR", "EQUIANGULAR_CUBEMAP_FACE", "CENTRAL_CYLINDRICAL"):
         assert missing == 0
     else:
         assert 0 < missing < px.size // 2, missing   # the corners outside the circle

@@ -19,7 +19,7 @@ sys.path[:0] = [os.path.join(HERE, "..", ".."), os.path.join(HERE, "..", "addon"
 import matched_scenes  # noqa: E402
 
 KINDS = ("EQUIRECTANGULAR", "FISHEYE_EQUIDISTANT", "FISHEYE_EQUISOLID", "MIRRORBALL",
-         "FISHEYE_LENS_POLYNOMIAL", "EQUIANGULAR_CUBEMAP_FACE")
+         "FISHEYE_LENS_POLYNOMIAL", "EQUIANGULAR_CUBEMAP_FACE", "CENTRAL_CYLINDRICAL")
 # Blender camera settings of each kind (radians, mm); every camera in the
 # same place looking at the boxes
 CAMERAS = {
@@ -32,6 +32,10 @@ CAMERAS = {
     # (Blender's default k0, k2..k4; k1 steeper, so that the corners fall outside 180 degrees)
     "FISHEYE_LENS_POLYNOMIAL": dict(fisheye_fov=math.radians(180), fisheye_polynomial_k1=-0.08),
     "EQUIANGULAR_CUBEMAP_FACE": dict(shift_x=-0.04),
+    "CENTRAL_CYLINDRICAL": dict(central_cylindrical_range_u_min=math.radians(-120),
+                                central_cylindrical_range_u_max=math.radians(80),
+                                central_cylindrical_range_v_min=-1.5, central_cylindrical_range_v_max=0.6,
+                                central_cylindrical_radius=1.2),
 }
 LOCATION, TARGET = (0.2, -2.4, 1.6), (0.0, 0.0, 0.4)
 # depth of field (build_pano_scene(kind, dof=True)): f/0.08 with the 50 mm
