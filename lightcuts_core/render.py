@@ -728,7 +728,7 @@ class Renderer:
         result.cancelled = cancelled
         result.warnings.extend(getattr(visibility, "warnings", ()))  # (its cache: damaged, not saved)
         if visibility is None and frame_grid_stats:   # (the adaptive grid's cache, no cell built)
-            result.warnings.extend(frame_grid_stats.get("warnings", ()))
+            result.warnings.extend(frame_grid_stats.warnings)
         result.stats = RenderStats(
             **frame.figures(),
             width=w, height=h,

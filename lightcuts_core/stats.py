@@ -29,7 +29,7 @@ class RenderStats:
     Settings as used: reference, error (relative), max_cut, block_cuts,
     visibility_grid (a grid was used), lower_bounds.
     Extensions: shafts_tested, shafts_empty (lower bounds);
-    visibility_from_cache; visibility_frame (the adaptive grid's dict:
+    visibility_from_cache; visibility_frame (the adaptive grid's FrameGridStats:
     cells needed, cached, built, the pilot's figures; None without it);
     error_floor_luminance (the threshold's absolute floor, luminance; 0:
     none) and frame_white (the frame's white it came from, 0 when not
@@ -69,7 +69,7 @@ class RenderStats:
     shafts_tested: int = 0
     shafts_empty: int = 0
     visibility_from_cache: bool = False
-    visibility_frame: dict | None = None
+    visibility_frame: "FrameGridStats | None" = None
     error_floor_luminance: float = 0.0
     frame_white: float = 0.0
     tiles_done: int = 0
@@ -88,5 +88,7 @@ class RenderStats:
         """The flat form written out (JSON): every field but `times`, whose
         phases are `time_<phase>` keys."""
         out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "times"}
+        if self.visibility_frame is not None:      # (visgrid_frame.FrameGridStats)
+            out["visibility_frame"] = dataclasses.asdict(self.visibility_frame)
         out.update({f"time_{phase}": float(seconds) for phase, seconds in self.times.as_dict().items()})
         return out

@@ -102,6 +102,25 @@ class PilotFigures:
         return np.asarray(n_points) * self.saving > self.cost
 
 
+@dataclasses.dataclass
+class FrameGridStats:
+    """What the adaptive grid did for one frame: cells_needed (cells holding
+    the frame's shading points), cells_cached (of those, found in the
+    cache), cells_built (built by this render, the pilot's included),
+    cells_in_grid (in the grid used), from_cache (the pilot's figures came
+    from the cache), pilot (PilotFigures or None), seconds (process CPU of
+    the whole step), warnings (what went wrong with the cache)."""
+
+    cells_needed: int = 0
+    cells_cached: int = 0
+    cells_built: int = 0
+    cells_in_grid: int = 0
+    from_cache: bool = False
+    pilot: PilotFigures | None = None
+    seconds: float = 0.0
+    warnings: list = dataclasses.field(default_factory=list)
+
+
 class _CountingTracer:
     """A Tracer that counts the shadow rays traced and blocked."""
 
@@ -180,9 +199,8 @@ def frame_grid(scene, forest, tracer, points, shade, cache_dir=None, cancel=None
     scene, forest: the direct lights the grid is built on; points:
     ShadingPoints of the frame; shade(index (Q,) int64, grid or None,
     tracer) shades those points with the render's settings (the pilot's
-    renders; its result is discarded). Returns (grid or None, stats dict:
-    cells_needed, cells_cached, cells_built, pilot figures, seconds,
-    warnings: what went wrong with the cache, as VisibilityGrid.load_or_build's)."""
+    renders; its result is discarded). Returns (grid or None,
+    FrameGridStats; its warnings are those of VisibilityGrid.load_or_build)."""
     c_start = time.process_time()
     lo, cell_size, res = grid_geometry(scene)
     key = _frame_key(scene, forest)
@@ -194,8 +212,8 @@ def frame_grid(scene, forest, tracer, points, shade, cache_dir=None, cancel=None
     point_cell = flat_cell_ids(points.position, lo, cell_size, res)
     needed, per_cell = np.unique(point_cell[point_cell >= 0], return_counts=True)
     missing = ~np.isin(needed, tried)
-    stats = dict(cells_needed=int(needed.size), cells_cached=int(needed.size - missing.sum()), cells_built=0,
-                 pilot=None, from_cache=pilot is not None)
+    stats = FrameGridStats(cells_needed=int(needed.size), cells_cached=int(needed.size - missing.sum()),
+                           from_cache=pilot is not None)
     changed = False
     if missing.any() and pilot is None:
         pilot, pilot_grid, pilot_cells = _pilot(scene, forest, tracer, points, point_cell, needed[missing],
@@ -203,7 +221,7 @@ def frame_grid(scene, forest, tracer, points, shade, cache_dir=None, cancel=None
         grid = merged(grid, pilot_grid) if pilot_grid is not None else grid
         tried = np.union1d(tried, pilot_cells)
         missing &= ~np.isin(needed, pilot_cells)
-        stats["cells_built"] += pilot_cells.size if pilot_grid is not None else 0
+        stats.cells_built += int(pilot_cells.size) if pilot_grid is not None else 0
         changed = True
     for _ in range(MAX_BATCHES):
         pays = missing & ~np.isin(needed, tried)
@@ -221,7 +239,7 @@ def frame_grid(scene, forest, tracer, points, shade, cache_dir=None, cancel=None
             pilot.cost = counting.rays / build.size
         grid = merged(grid, new)
         tried = np.union1d(tried, build)
-        stats["cells_built"] += int(build.size)
+        stats.cells_built += int(build.size)
         changed = True
     if changed:
         _save(path, key, grid, tried, pilot, warnings)
@@ -229,10 +247,10 @@ def frame_grid(scene, forest, tracer, points, shade, cache_dir=None, cancel=None
         grid.key, grid.path = key, path
         grid.from_cache = not changed
         grid.warnings = warnings
-    stats["warnings"] = warnings
-    stats["pilot"] = dataclasses.asdict(pilot) if pilot else None
-    stats["cells_in_grid"] = 0 if grid is None else grid.n_cells
-    stats["seconds"] = time.process_time() - c_start
+    stats.warnings = warnings
+    stats.pilot = dataclasses.replace(pilot) if pilot else None
+    stats.cells_in_grid = 0 if grid is None else int(grid.n_cells)
+    stats.seconds = time.process_time() - c_start
     return grid, stats
 
 

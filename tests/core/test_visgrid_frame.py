@@ -128,11 +128,11 @@ def test_no_cell_where_no_shadow_ray_is_blocked(tmp_path):
         omni_spot_cos_half=np.full(n, -2.0, np.float32), omni_spot_blend=np.zeros(n, np.float32)).validate()
     renderer, points, shade, calls = _frame(scene, 96, 72)
     grid, stats = frame_grid(scene, renderer.forest, renderer.tracer, points, shade, cache_dir=str(tmp_path))
-    assert grid is None and stats["cells_built"] == 0 and stats["cells_needed"] > 20
-    assert stats["pilot"]["blocked_fraction"] < 0.01 and calls == [(stats["pilot"]["points"], False)]
+    assert grid is None and stats.cells_built == 0 and stats.cells_needed > 20
+    assert stats.pilot.blocked_fraction < 0.01 and calls == [(stats.pilot.points, False)]
     calls.clear()
     grid, stats = frame_grid(scene, renderer.forest, renderer.tracer, points, shade, cache_dir=str(tmp_path))
-    assert grid is None and stats["cells_built"] == 0 and stats["from_cache"] and calls == []
+    assert grid is None and stats.cells_built == 0 and stats.from_cache and calls == []
     renderer.close()
 
 
@@ -143,10 +143,10 @@ def test_cells_that_pay_are_built_and_cached(tmp_path):
     scene = testscenes.partition_room(2000, 160, 120)
     renderer, points, shade, calls = _frame(scene, 160, 120)
     grid, stats = frame_grid(scene, renderer.forest, renderer.tracer, points, shade, cache_dir=str(tmp_path))
-    pilot = stats["pilot"]
-    assert pilot["blocked_fraction"] > 0.3 and pilot["saving"] > 0 and np.isfinite(pilot["cost"])
+    pilot = stats.pilot
+    assert pilot.blocked_fraction > 0.3 and pilot.saving > 0 and np.isfinite(pilot.cost)
     assert [g for _, g in calls] == [False, True]                  # plain, then with the pilot cells
-    assert grid is not None and grid.n_cells == stats["cells_built"] >= pilot["cells"]
+    assert grid is not None and grid.n_cells == stats.cells_built >= pilot.cells
     lo, cs, res = grid_geometry(scene)
     cells = flat_cell_ids(points.position, lo, cs, res)
     needed, n_points = np.unique(cells, return_counts=True)
@@ -157,7 +157,7 @@ def test_cells_that_pay_are_built_and_cached(tmp_path):
         assert n_points[built].mean() > n_points[~built].mean()
     calls.clear()
     again, stats2 = frame_grid(scene, renderer.forest, renderer.tracer, points, shade, cache_dir=str(tmp_path))
-    assert calls == [] and stats2["cells_built"] == 0 and stats2["cells_cached"] == stats["cells_built"]
+    assert calls == [] and stats2.cells_built == 0 and stats2.cells_cached == stats.cells_built
     assert np.array_equal(again.cell_flat, grid.cell_flat) and np.array_equal(again.marks, grid.marks)
     renderer.close()
 
@@ -171,9 +171,9 @@ def test_adaptive_render_against_the_reference_and_warm_cache(tmp_path):
     ref = renderer.render(RenderSettings(reference=True, threads=1))
     cold = renderer.render(RenderSettings(error=0.005, threads=1, visibility_cache_dir=str(tmp_path)))
     frame = cold.stats.visibility_frame
-    assert frame["cells_built"] > 0 and cold.stats.visibility_grid
+    assert frame.cells_built > 0 and cold.stats.visibility_grid
     warm = renderer.render(RenderSettings(error=0.005, threads=1, visibility_cache_dir=str(tmp_path)))
-    assert warm.stats.visibility_frame["cells_built"] == 0 and warm.stats.visibility_from_cache
+    assert warm.stats.visibility_frame.cells_built == 0 and warm.stats.visibility_from_cache
     np.testing.assert_array_equal(warm.radiance, cold.radiance)
     plain = renderer.render(RenderSettings(error=0.005, threads=1, visibility_grid=False))
     lum_ref = ref.radiance @ LUM
@@ -216,7 +216,7 @@ def test_damaged_frame_entry_rebuilt_with_a_warning(tmp_path, damage):
     renderer, points, shade, calls = _frame(scene, 160, 120)
     args = (scene, renderer.forest, renderer.tracer, points, shade)
     good, stats = frame_grid(*args, cache_dir=str(tmp_path))
-    assert good is not None and not stats["warnings"]
+    assert good is not None and not stats.warnings
     path = good.path
     if damage == "garbage":
         open(path, "wb").write(b"not a zip")
@@ -233,10 +233,10 @@ def test_damaged_frame_entry_rebuilt_with_a_warning(tmp_path, damage):
             data["cells_tried"] = data["cells_tried"].astype(np.float32)
             cache.save_npz(path, **data)
     again, stats = frame_grid(*args, cache_dir=str(tmp_path))
-    assert len(stats["warnings"]) == 1 and "damaged" in stats["warnings"][0] and path in stats["warnings"][0]
-    assert again.warnings == stats["warnings"]
+    assert len(stats.warnings) == 1 and "damaged" in stats.warnings[0] and path in stats.warnings[0]
+    assert again.warnings == stats.warnings
     third, stats = frame_grid(*args, cache_dir=str(tmp_path))
-    assert not stats["warnings"] and third.from_cache and stats["cells_built"] == 0
+    assert not stats.warnings and third.from_cache and stats.cells_built == 0
     renderer.close()
 
 
@@ -256,4 +256,4 @@ def test_the_same_frame_builds_the_same_cells_every_run(tmp_path):
     assert np.array_equal(a.cut_size, b.cut_size)
     assert np.array_equal(a.radiance, b.radiance)
     assert a.stats.visibility_grid and b.stats.visibility_grid
-    assert a.stats.visibility_frame["cells_built"] == b.stats.visibility_frame["cells_built"] > 0
+    assert a.stats.visibility_frame.cells_built == b.stats.visibility_frame.cells_built > 0

@@ -33,6 +33,7 @@ compare ratios within one run.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import sys
 import tempfile
@@ -121,7 +122,8 @@ def run(names, modes, threads=None, repeat=1, out=sys.stdout):
                 cache_dir = tempfile.mkdtemp(prefix="lightcuts-first-render-")
                 for label, kw, cold in ROWS[mode]:
                     res, wall, cpu = _timed(scene, RenderSettings(visibility_cache_dir=cache_dir, **kw), threads)
-                    frame = res.stats.visibility_frame or {}
+                    vf = res.stats.visibility_frame
+                    frame = dataclasses.asdict(vf) if vf is not None else {}
                     runs.setdefault(label, []).append(dict(
                         wall=wall, cpu=cpu, pre=res.stats.times.preprocess, pre_cpu=frame.get("seconds", 0.0),
                         cut=res.stats.cut_mean, frame=frame, grid=res.stats.visibility_grid))
