@@ -45,6 +45,7 @@ through that cache folder instead.
 from __future__ import annotations
 
 import atexit
+import dataclasses
 import os
 import threading
 import time
@@ -264,15 +265,39 @@ def _frame_task(scene, settings, grid, pixels=None):
 
 # -- tiles of one frame ---------------------------------------------------------------
 
+@dataclasses.dataclass
+class ClusterStats:
+    """A cluster render's figures: setup_bytes (the set-up scattered once),
+    scatter_seconds (wall), cancel_seconds (wall, from the cancel to no
+    tile of the render left running), workers_restarted (workers still
+    running a cancelled tile after CANCEL_GRACE, stopped); for
+    render_frames: frames (yielded), grids (visibility-grid tasks),
+    cancelled."""
+
+    setup_bytes: int = 0
+    scatter_seconds: float = 0.0
+    cancel_seconds: float = 0.0
+    workers_restarted: int = 0
+    frames: int = 0
+    grids: int = 0
+    cancelled: bool = False
+
+    def add_cancel(self, other: "ClusterStats") -> None:
+        """Take a cancel's figures (cancel_futures)."""
+        self.cancel_seconds += other.cancel_seconds
+        self.workers_restarted += other.workers_restarted
+
+
 class ClusterPool:
     """Runs one render's tiles on a Dask cluster; the same interface as
-    workers.WorkerPool (run). `stats` holds the last render's figures:
-    setup_bytes, scatter_seconds, cancel_seconds, workers_restarted."""
+    workers.WorkerPool (run). `stats` holds the last render's figures
+    (ClusterStats: setup_bytes, scatter_seconds, cancel_seconds,
+    workers_restarted)."""
 
     def __init__(self, client, scheduler: str = ""):
         self.client = client
         self.scheduler = scheduler
-        self.stats: dict = {}
+        self.stats = ClusterStats()
 
     @property
     def label(self) -> str:
@@ -299,8 +324,7 @@ class ClusterPool:
         except Exception as exc:
             raise ClusterError(f"the set-up could not be scattered to the cluster {self.scheduler}: "
                                f"{type(exc).__name__}: {exc}") from exc
-        self.stats = {"setup_bytes": int(setup.nbytes()), "scatter_seconds": time.perf_counter() - t0,
-                      "cancel_seconds": 0.0, "workers_restarted": 0}
+        self.stats = ClusterStats(setup_bytes=int(setup.nbytes()), scatter_seconds=time.perf_counter() - t0)
         completed = distributed.as_completed()
         next_tile = 0
         threads, threads_checked = 0, 0.0
@@ -357,15 +381,15 @@ class ClusterPool:
                 pass
 
     def _cancel(self, futures, prefix: str) -> None:
-        self.stats.update(cancel_futures(self.client, futures, prefix))
+        self.stats.add_cancel(cancel_futures(self.client, futures, prefix))
 
 
 def cancel_futures(client, futures, prefix: str) -> dict:
     """Cancel `futures` (keys starting with `prefix`); workers still running
     one of them CANCEL_GRACE seconds later are stopped (Dask cannot stop a
     running task; their nannies start them again), so none stays busy.
-    Returns {cancel_seconds, workers_restarted}."""
-    stats = {"cancel_seconds": 0.0, "workers_restarted": 0}
+    Returns ClusterStats (cancel_seconds, workers_restarted)."""
+    stats = ClusterStats()
     if not futures:
         return stats
     t0 = time.monotonic()
@@ -380,10 +404,10 @@ def cancel_futures(client, futures, prefix: str) -> dict:
             time.sleep(POLL_SECONDS)
         if busy:
             client.run(_exit_worker, workers=busy, wait=False)
-            stats["workers_restarted"] = len(busy)
+            stats.workers_restarted = len(busy)
     except Exception:  # (a cluster gone meanwhile has nothing left to cancel)
         pass
-    stats["cancel_seconds"] = time.monotonic() - t0
+    stats.cancel_seconds = time.monotonic() - t0
     return stats
 
 
@@ -416,7 +440,7 @@ def grid_key(scene, seed: int) -> str:
     return content_key("lightcuts-cluster-grid", {n: getattr(scene, n) for n in names}, {"seed": int(seed)})
 
 
-def render_frames(frames, settings, client=None, cancel=None, stats: dict | None = None):
+def render_frames(frames, settings, client=None, cancel=None, stats: ClusterStats | None = None):
     """Render an animation on the cluster, one task per frame.
 
     frames: iterable of (frame number, Scene) or (frame number, Scene,
@@ -427,13 +451,14 @@ def render_frames(frames, settings, client=None, cancel=None, stats: dict | None
     visibility grid of each scene state (grid_key) is one task whose result
     stays on the cluster for every frame of that state. cancel(): polled
     every POLL_SECONDS; True cancels every future and ends the iteration.
-    stats (a dict, optional) is filled with frames, grids, cancelled.
+    stats (a ClusterStats, optional) is filled with frames, grids,
+    cancelled and the cancel's figures.
     ClusterError when a frame fails on the cluster."""
     distributed = _distributed()
     settings = settings.validate()
     client = client or connect(settings.scheduler)
-    stats = stats if stats is not None else {}
-    stats.update(frames=0, grids=0, cancelled=False)
+    stats = stats if stats is not None else ClusterStats()
+    stats.frames, stats.grids, stats.cancelled = 0, 0, False
     prefix = f"lightcuts-frame-{uuid.uuid4().hex[:12]}-"
     # (the adaptive grid, visgrid_frame.py, is built per frame for the cells
     # its view needs; frames share its cells through the cache folder)
@@ -463,7 +488,7 @@ def render_frames(frames, settings, client=None, cancel=None, stats: dict | None
                         grids[key] = client.submit(_grid_task, scene_future, settings.seed,
                                                    settings.visibility_cache_dir, key=f"{prefix}grid-{key[:16]}",
                                                    pure=False)
-                        stats["grids"] += 1
+                        stats.grids += 1
                     grid = grids[key]
                     users[key] = users.get(key, 0) + 1
                 future = client.submit(_frame_task, scene_future, settings, grid, pixels, key=f"{prefix}{n}",
@@ -478,7 +503,7 @@ def render_frames(frames, settings, client=None, cancel=None, stats: dict | None
             except TimeoutError:
                 pass
             if cancel is not None and cancel():
-                stats["cancelled"] = True
+                stats.cancelled = True
                 return
             if not future.done():
                 continue
@@ -492,9 +517,9 @@ def render_frames(frames, settings, client=None, cancel=None, stats: dict | None
                 if not users[key] and not any(k == key for _, _, k in queued):
                     del users[key]
                     grids.pop(key).release()   # (a later frame of this state submits it again)
-            stats["frames"] += 1
+            stats.frames += 1
             yield number, result
     finally:
         left = [f for _, f, _ in queued] + list(grids.values())
         if left:
-            stats.update(cancel_futures(client, left, prefix))
+            stats.add_cancel(cancel_futures(client, left, prefix))

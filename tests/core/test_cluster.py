@@ -81,7 +81,7 @@ def test_cluster_gives_the_local_image(client, scene, mode, tmp_path):
     _assert_same(res, _local(scene, settings))
     # the set-up went once per render (scattered), the tiles as tasks
     stats = renderer.tile_runner.stats
-    assert stats["setup_bytes"] > scene.tri_vertices.nbytes and stats["scatter_seconds"] > 0
+    assert stats.setup_bytes > scene.tri_vertices.nbytes and stats.scatter_seconds > 0
 
 
 def test_a_killed_worker_tiles_rerun_elsewhere(client, scene, tmp_path):
@@ -162,10 +162,10 @@ def test_cancel_futures_stops_workers_still_busy(monkeypatch):
     client = _FakeClient({"tcp://a": ["lightcuts-tile-7"], "tcp://b": [], "tcp://c": ["other-task"]})
     stats = cluster.cancel_futures(client, ["f1", "f2"], "lightcuts-tile-")
     assert client.cancelled == ["f1", "f2"]
-    assert client.stopped == ["tcp://a"] and stats["workers_restarted"] == 1
+    assert client.stopped == ["tcp://a"] and stats.workers_restarted == 1
     idle = _FakeClient({"tcp://a": [], "tcp://b": ["other-task"]})
     stats = cluster.cancel_futures(idle, ["f1"], "lightcuts-tile-")
-    assert idle.stopped == [] and stats["workers_restarted"] == 0
+    assert idle.stopped == [] and stats.workers_restarted == 0
 
 
 def _moved(scene, dx):
@@ -186,10 +186,10 @@ def test_animation_frames_share_one_visibility_grid(client, tmp_path):
                               visibility_grid_adaptive=False)   # (the whole grid, one task per scene state)
     frames = [(1, _moved(scene, 0.0)), (2, _moved(scene, 0.3))]
     built0 = _grids_built(client)
-    stats = {}
+    stats = cluster.ClusterStats()
     results = list(cluster.render_frames(frames, settings, stats=stats))
     assert [n for n, _ in results] == [1, 2]
-    assert stats["frames"] == 2 and stats["grids"] == 1
+    assert stats.frames == 2 and stats.grids == 1
     assert _grids_built(client) - built0 == 1      # one grid built on the cluster, for both frames
     for (number, res), (_, frame) in zip(results, frames):
         assert res.stats.visibility_grid and not res.warnings
@@ -199,7 +199,7 @@ def test_animation_frames_share_one_visibility_grid(client, tmp_path):
     lit = _moved(scene, 0.0)
     lit.omni_position = scene.omni_position + np.float32(0.05)
     list(cluster.render_frames([(3, lit)], settings, stats=stats))
-    assert stats["grids"] == 1 and _grids_built(client) - built0 == 2
+    assert stats.grids == 1 and _grids_built(client) - built0 == 2
 
 
 def _read_exr(path):

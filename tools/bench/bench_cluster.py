@@ -185,7 +185,7 @@ def main(argv=None) -> int:
             pools[n] = pool
             results[n] = result
             print(f"local:{n}: {wall:.2f} s wall, {result.stats.worker_cpu_seconds:.1f} s CPU on the workers, "
-                  f"scatter {pool.stats['scatter_seconds']:.3f} s")
+                  f"scatter {pool.stats.scatter_seconds:.3f} s")
     import numpy as np
     assert np.array_equal(results[1].radiance, results[2].radiance)
     speedup = statistics.median(walls[1]) / statistics.median(walls[2])
@@ -198,7 +198,7 @@ def main(argv=None) -> int:
     n_tiles = len(pool.tile_cpu)
     mb = 1 / 2**20
     print(f"bytes per render: set-up {pool.setup_pickled * mb:.1f} MiB scattered once "
-          f"(arrays {pool.stats['setup_bytes'] * mb:.1f} MiB) in {pool.stats['scatter_seconds']:.3f} s to 2 workers; "
+          f"(arrays {pool.stats.setup_bytes * mb:.1f} MiB) in {pool.stats.scatter_seconds:.3f} s to 2 workers; "
           f"tiles in {sum(pool.task_bytes) * mb:.1f} MiB ({statistics.mean(pool.task_bytes) / 1024:.0f} KiB "
           f"each), results out {sum(pool.result_bytes) * mb:.1f} MiB "
           f"({statistics.mean(pool.result_bytes) / 1024:.0f} KiB each), {n_tiles} tiles")
