@@ -22,6 +22,9 @@ Common to every type
   become its light set (linking.py): ``arrays["keys_<kind>"]`` (N,) int32
   per exported light of that kind, an index into ``arrays["light_keys"]``
   (a list of ``linking.LightKey``).
+- a node tree (``use_nodes``): its constant Emission Color x Strength
+  multiplies the colour (light_nodes.py; Blackbody, RGB, Math, Mix
+  evaluated, anything else named in a warning).
 
 Point (``omni_*``, cos_half = -2, i.e. no cone)
 - I = colour * P / (4 pi) W/sr                   measured ratio 0.99997
@@ -90,6 +93,16 @@ import math
 import numpy as np
 
 from lightcuts_core import conversions
+try:
+    from .light_nodes import light_node_factor
+except ImportError:   # (this module loaded alone: tests/data/check_units.py)
+    import importlib.util as _ilu
+    import os as _os
+    _spec = _ilu.spec_from_file_location("_lc_export_light_nodes",
+                                         _os.path.join(_os.path.dirname(__file__), "light_nodes.py"))
+    _light_nodes = _ilu.module_from_spec(_spec)
+    _spec.loader.exec_module(_light_nodes)
+    light_node_factor = _light_nodes.light_node_factor
 from lightcuts_core.shading import LUMINANCE64
 from lightcuts_core.scene import AREA_CAMERA, AREA_GLOSSY, AREA_TRANSMISSION, MAX_COORDINATE
 
@@ -135,24 +148,6 @@ def _instance_name(inst, ob) -> str:
     if getattr(inst, "is_instance", False) and getattr(inst, "parent", None) is not None:
         return f"'{ob.name}' (instanced by '{inst.parent.name}')"
     return f"'{ob.name}'"
-
-
-def _node_warning(light, name):
-    """Light node trees are ignored; warn when one changes anything."""
-    if not getattr(light, "use_nodes", False) or light.node_tree is None:
-        return None
-    for node in light.node_tree.nodes:
-        if node.bl_idname in ("ShaderNodeOutputLight",):
-            continue
-        if node.bl_idname == "ShaderNodeEmission":
-            col = tuple(node.inputs["Color"].default_value)[:3]
-            strength = node.inputs["Strength"].default_value
-            linked = any(s.is_linked for s in node.inputs)
-            if linked or abs(strength - 1.0) > 1e-6 or any(abs(c - 1.0) > 1e-6 for c in col):
-                return f"Light {name}: its shader nodes are ignored (only colour, power and temperature are used)"
-            continue
-        return f"Light {name}: its shader nodes are ignored (only colour, power and temperature are used)"
-    return None
 
 
 def area_light_size(light, matrix):
@@ -223,6 +218,9 @@ def export_lights(depsgraph, light_budget: int, seed: int):
                             f"beyond +-{MAX_COORDINATE:.0e} m from the origin (float32 cannot render it); skipped")
             continue
         colour = light_colour(light)
+        factor, node_warnings = light_node_factor(light, name)    # the node tree's Emission
+        warnings.extend(node_warnings)
+        colour = colour * factor
         power = light_power(light)
         if not (power > 0) or not np.all(np.isfinite(colour)) or not (colour.max() > 0):
             what = f"power {power:g} W" if not power > 0 else f"colour {tuple(round(c, 4) for c in colour)}"
@@ -235,9 +233,6 @@ def export_lights(depsgraph, light_budget: int, seed: int):
             # a Cycles portal only guides world sampling; it emits nothing
             warnings.append(f"Light {name}: a portal, skipped (portals emit no light)")
             continue
-        w = _node_warning(light, name)
-        if w:
-            warnings.append(w)
         key = light_key(ob)
         normalize = bool(getattr(light, "normalize", True))
         position = matrix[:3, 3].copy()

@@ -1,0 +1,150 @@
+"""A light's node tree -> a constant RGB factor on its colour and power.
+
+Cycles renders a light with ``use_nodes`` by evaluating the shader on its
+Light Output: the Emission closure's Color x Strength multiplies the light's
+own colour x power (a default tree, Emission white at strength 1, changes
+nothing). ``light_node_factor(light, name)`` evaluates that shader when it
+is a constant: Emission (Color, Strength), Blackbody
+(``lightcuts_core.blackbody``), RGB, Value, Math, Mix (float and colour,
+Cycles' blend modes), Add Shader and Mix Shader of emissions, Reroute and
+muted nodes. Returns (factor (3,) float64, warnings): every other node
+reached (a texture, IES Texture, Light Falloff, geometry inputs: anything
+that varies over the light's directions or the shaded point) is named in a
+warning with the light, and its socket's own value is used instead.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lightcuts_core.blackbody import blackbody_rgb
+from lightcuts_core.shader_nodes import BLEND_MODES, MATH_OPERATIONS, _math_fn, blend
+
+_LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
+_ONE = np.ones(3)
+
+
+def _output(tree):
+    outs = [n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputLight"]
+    for n in outs:
+        if getattr(n, "is_active_output", False):
+            return n
+    return outs[0] if outs else None
+
+
+class _Evaluator:
+    def __init__(self, name):
+        self.name = name
+        self.warnings: list[str] = []
+        self._warned: set = set()
+
+    def _warn(self, node, why):
+        if node.name not in self._warned:
+            self._warned.add(node.name)
+            self.warnings.append(f"Light {self.name}: node '{node.name}' ({node.bl_label or node.bl_idname}) "
+                                 f"{why}; its input's own value is used")
+
+    def socket(self, sock, want):
+        """Constant value of an input socket: want 'float' -> float, 'color' -> (3,)."""
+        link = None
+        s = sock
+        for _ in range(256):
+            if not s.is_linked:
+                break
+            lk = s.links[0]
+            if not lk.is_valid or lk.is_muted:
+                break
+            node = lk.from_node
+            if node.bl_idname == "NodeReroute":
+                s = node.inputs[0]
+                continue
+            if node.mute:
+                match = next((i for i in node.inputs if i.type == lk.from_socket.type), None)
+                if match is None:
+                    break
+                s = match
+                continue
+            link = lk
+            break
+        if link is None:
+            return self._default(s, want)
+        value = self.node_output(link.from_node, link.from_socket, sock)
+        return self._convert(value, want)
+
+    @staticmethod
+    def _default(sock, want):
+        v = getattr(sock, "default_value", 1.0)
+        try:
+            v = np.array(v[:3], np.float64)
+        except TypeError:
+            v = float(v)
+        return _Evaluator._convert(v, want)
+
+    @staticmethod
+    def _convert(v, want):
+        if want == "float":
+            if isinstance(v, np.ndarray):   # colour -> float is the luminance (Blender)
+                return float(_LUMINANCE @ v)
+            return float(v)
+        return v if isinstance(v, np.ndarray) else np.full(3, float(v))
+
+    def node_output(self, node, out, feeding):
+        kind = node.bl_idname
+        if kind == "ShaderNodeRGB":
+            return np.array(out.default_value[:3], np.float64)
+        if kind == "ShaderNodeValue":
+            return float(out.default_value)
+        if kind == "ShaderNodeBlackbody":
+            return blackbody_rgb(self.socket(node.inputs["Temperature"], "float"))
+        if kind == "ShaderNodeMath" and node.operation in MATH_OPERATIONS:
+            args = [np.array([self.socket(node.inputs[i], "float")]) for i in range(3)]
+            r = float(_math_fn(node.operation, *args)[0])
+            return min(max(r, 0.0), 1.0) if node.use_clamp else r
+        if kind == "ShaderNodeMix" and node.data_type in ("FLOAT", "RGBA") and \
+                (node.data_type == "FLOAT" or node.blend_type in BLEND_MODES):
+            ins = [i for i in node.inputs if i.enabled]    # Factor, A, B of the data type
+            f = self.socket(ins[0], "float")
+            if node.clamp_factor:
+                f = min(max(f, 0.0), 1.0)
+            if node.data_type == "FLOAT":
+                a, b = self.socket(ins[1], "float"), self.socket(ins[2], "float")
+                return a + (b - a) * f
+            a, b = self.socket(ins[1], "color"), self.socket(ins[2], "color")
+            r = blend(node.blend_type, np.array([[f]]), a[None], b[None])[0]
+            return np.clip(r, 0.0, 1.0) if node.clamp_result else r
+        self._warn(node, "is not evaluated for lights (only constant Emission, Blackbody, RGB, Value, "
+                         "Math and Mix are)")
+        return self._default(feeding, "color" if feeding.type in ("RGBA", "VECTOR") else "float")
+
+    def shader(self, sock):
+        """RGB emission of the closure feeding a shader socket (zero if none)."""
+        if not sock.is_linked or not sock.links[0].is_valid or sock.links[0].is_muted:
+            return np.zeros(3)
+        node = sock.links[0].from_node
+        while node.bl_idname == "NodeReroute" and node.inputs[0].is_linked:
+            node = node.inputs[0].links[0].from_node
+        kind = node.bl_idname
+        if kind == "ShaderNodeEmission":
+            return self.socket(node.inputs["Color"], "color") * self.socket(node.inputs["Strength"], "float")
+        if kind == "ShaderNodeAddShader":
+            return self.shader(node.inputs[0]) + self.shader(node.inputs[1])
+        if kind == "ShaderNodeMixShader":
+            f = min(max(self.socket(node.inputs[0], "float"), 0.0), 1.0)
+            return (1 - f) * self.shader(node.inputs[1]) + f * self.shader(node.inputs[2])
+        self._warn(node, "is not an emission shader (a light emits only through Emission)")
+        return np.zeros(3)
+
+
+def light_node_factor(light, name):
+    """(factor (3,), warnings) for a light's node tree (ones when it has none)."""
+    tree = getattr(light, "node_tree", None)
+    if not getattr(light, "use_nodes", False) or tree is None:
+        return _ONE.copy(), []
+    out = _output(tree)
+    if out is None:
+        return _ONE.copy(), [f"Light {name}: its node tree has no Light Output; the light's own colour is used"]
+    ev = _Evaluator(name)
+    factor = ev.shader(out.inputs["Surface"])
+    if not np.all(np.isfinite(factor)):
+        return _ONE.copy(), ev.warnings + [f"Light {name}: its node tree gives a non-finite emission; ignored"]
+    return factor, ev.warnings
