@@ -38,7 +38,8 @@ import threading
 
 import numpy as np
 
-from .bounds import BOUND_INFLATE, BOX_MARGIN, _cone_frames, emitter_cos_ub_framed, ggx_d_bound
+from .bounds import (BOUND_INFLATE, BOX_MARGIN, _cone_frames, emitter_cos_ub_framed, fresnel_dielectric_ub,
+                     fresnel_interval, ggx_d_bound)
 from . import cuts as _cuts
 from .cuts import (CutRefinement, CutResult, CutStats, cut_threshold, error_bounds, floored, gather_mgv,
                    lazy_depth_next, lazy_thresholds, root_entries)
@@ -62,9 +63,14 @@ _G_NFRAME, _G_NCOS, _G_NSIN = slice(6, 15), 15, 16
 _G_MFRAME, _G_MCOS, _G_MSIN = slice(17, 26), 26, 27
 _G_NMIN, _G_NMAX, _G_GLOSSY = 28, 29, 30
 _G_DIFFUSE, _G_SPECULAR = slice(32, 35), slice(35, 38)
-# GGX points (shading.ggx_table): 1 if any, their a2 range, max rho_s K per channel
-_G_GGX, _G_AMIN, _G_AMAX, _G_GGXK = 40, 41, 42, slice(43, 46)
-_G_COLS = 48
+# GGX points (shading.ggx_table): 1 if any, their a2 range
+_G_GGX, _G_AMIN, _G_AMAX = 40, 41, 42
+# and the GGX Fresnel bound over a node (bounds.ggx_fresnel_bound): the cone
+# of the points' -wo, the maxima of K (A + 1e-6 (|A| + |B| + |C| + |E|)), K B+,
+# K C+ and K (-E)+ per channel, the points' common eta (0 if they differ)
+_G_BFRAME, _G_BCOS, _G_BSIN = slice(48, 57), 57, 58
+_G_FA, _G_FB, _G_FC, _G_FE, _G_ETA = slice(59, 62), slice(62, 65), slice(65, 68), slice(68, 71), 71
+_G_COLS = 72
 
 
 def _morton2(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -168,9 +174,23 @@ class _Groups:
             t[:, _G_GGX] = np.maximum.reduceat(gg, run)
             t[:, _G_AMIN] = np.minimum.reduceat(np.where(gg, gt[:, 0], np.inf), run)
             t[:, _G_AMAX] = np.maximum.reduceat(np.where(gg, gt[:, 0], 0), run)
-            k = np.where(gg[:, None], p.specular[idx] * gt[:, 16:17], 0)
-            t[:, _G_GGXK] = np.maximum.reduceat(k, run, axis=0)
             t[:, _G_AMIN] = np.where(np.isinf(t[:, _G_AMIN]), 0, t[:, _G_AMIN])
+            # the Fresnel bound's coefficients (K >= 0 folded in)
+            kk = np.where(gg, gt[:, 16], 0)[:, None]
+            a, b, c, e = gt[:, 2:5], gt[:, 5:8], gt[:, 8:11], gt[:, 11:14]
+            fa = kk * (a + np.float32(1e-6) * (np.abs(a) + np.abs(b) + np.abs(c) + np.abs(e)))
+            fa = np.maximum.reduceat(np.where(gg[:, None], fa, -np.inf), run, axis=0)
+            t[:, _G_FA] = np.where(np.isinf(fa), 0, fa)
+            t[:, _G_FB] = np.maximum.reduceat(kk * np.maximum(b, 0), run, axis=0)
+            t[:, _G_FC] = np.maximum.reduceat(kk * np.maximum(c, 0), run, axis=0)
+            t[:, _G_FE] = np.maximum.reduceat(kk * np.maximum(-e, 0), run, axis=0)
+            e_lo = np.minimum.reduceat(np.where(gg, gt[:, 1], np.inf), run)
+            e_hi = np.maximum.reduceat(np.where(gg, gt[:, 1], -np.inf), run)
+            t[:, _G_ETA] = np.where(e_lo == e_hi, e_hi, 0)
+            frame, cos_b, sin_b = _cone_frames(*_cone_of(-p.wo[idx], run))
+            t[:, _G_BFRAME] = frame.reshape(-1, 9)
+            t[:, _G_BCOS] = cos_b
+            t[:, _G_BSIN] = sin_b
         expo = p.exponent[idx]
         n_min = np.minimum.reduceat(np.where(glossy, expo, np.inf), run)
         t[:, _G_NMIN] = np.where(np.isinf(n_min), 0, n_min)
@@ -263,12 +283,24 @@ def group_upper_bound_mg(kind, rows, bbox_min, bbox_max, node_cone=None, min_d2=
     if glossy.size:
         g2 = np.flatnonzero(gr[:, _G_GGX] > 0)
         if g2.size:
-            # GGX points: M <= K D_ub over the block's a2 range (bounds.ggx_d_bound;
-            # the receiver cosine is in D G2 already)
+            # GGX points: M <= K F_ub D_ub over the block's a2 range (bounds.ggx_d_bound;
+            # the receiver cosine is in D G2 already); K F_ub <= max K A' + max K B+
+            # (1-c_lo)^5 + max K C+ F_d_ub + max K (-E)+ g6 (bounds.ggx_fresnel_bound)
+            # with c_lo over the block's cone of -wo; F_d_ub = 1 unless the points share eta
             a_lo = gr[g2, _G_AMIN]
             a_hi = gr[g2, _G_AMAX] + (np.float32(0.5 * widen) if widen > 0 else np.float32(0))
             d = ggx_d_bound(cos_lobe[g2], a_lo, a_hi)
-            mat[glossy[g2]] += gr[g2][:, _G_GGXK] * d[:, None]
+            gq = np.take(gr, g2, axis=0)
+            gs = np.take(glossy, g2)
+            cos_back = emitter_cos_ub_framed(-c[gs], h[gs], margin[gs], gq[:, _G_BFRAME].reshape(-1, 3, 3),
+                                             gq[:, _G_BCOS], gq[:, _G_BSIN])
+            c_lo, s5, g6 = fresnel_interval(cos_back)
+            fd = fresnel_dielectric_ub(c_lo, gq[:, _G_ETA])
+            f = gq[:, _G_FA] + gq[:, _G_FB] * s5[:, None]
+            f += gq[:, _G_FC] * fd[:, None]
+            f += gq[:, _G_FE] * g6[:, None]
+            np.maximum(f, 0, out=f)
+            mat[gs] += f * d[:, None]
     if kind == "directional":
         return mat * BOUND_INFLATE
     gap = np.maximum(np.maximum(lo, -hi), 0)

@@ -276,11 +276,76 @@ def ggx_d_bound(cos_lobe_ub, a2_lo, a2_hi=None):
     return u / (np.float32(np.pi) * den * den)
 
 
+# The dielectric Fresnel F_d(c, eta) decreases in c on [0, 1] for eta in
+# [1, GGX_FD_MONOTONE_ETA] (checked on a fine grid: it stops being monotone
+# near eta 3.7, and below eta 0.26); outside that range ggx_fresnel_bound
+# bounds F_d by 1.
+GGX_FD_MONOTONE_ETA = np.float32(3.5)
+_C82 = np.float32(1 / 7)               # argmax of c (1 - c)^6 on [0, 1]
+
+
+def ggx_fresnel_bound(t, cos_back_ub):
+    """Upper bound (r,3) float32 of the Fresnel factor F(c) = A + B (1-c)^5
+    + C F_d(c, eta) - E c (1-c)^6 (microfacet.fresnel) of GGX rows t (r,24)
+    (shading.ggx_table) over lights whose direction wi has cos(-wo, wi) <=
+    cos_back_ub (r,) (the box trick about -wo, clamped at 0).
+
+    c = wi.h with h the half vector of wi and wo is cos(angle(wo, wi) / 2)
+    = sqrt((1 + wo.wi) / 2) >= c_lo = sqrt((1 - cos_back_ub) / 2). On
+    [c_lo, 1] each term is bounded by itself: (1-c)^5 <= (1-c_lo)^5,
+    F_d(c) <= F_d(c_lo) (decreasing in c for eta in [1,
+    GGX_FD_MONOTONE_ETA], else F_d <= 1), c (1-c)^6 >= 0 and <= its value
+    at max(c_lo, 1/7); positive coefficients at the term's max, negative
+    ones at its min. c_lo^2 is shrunk like ggx_d_bound's sin^2 (relative
+    GGX_S2_REL, absolute GGX_S2_ABS; >= 3e-5 below the float32 c eval_mg
+    computes) and 1e-6 (|A| + |B| + |C| + |E|) is added for the float32
+    sum's cancellation. The bound is <= A+ + B+ + C+ (the points'
+    ``specular``) where E >= 0."""
+    c_lo, s5, g6 = fresnel_interval(cos_back_ub)
+    a, b, cc, e = t[:, 2:5], t[:, 5:8], t[:, 8:11], t[:, 11:14]
+    fd = fresnel_dielectric_ub(c_lo, t[:, 1])
+    out = a + np.maximum(b, 0) * s5[:, None]
+    out += np.maximum(cc, 0) * fd[:, None]
+    out += np.maximum(-e, 0) * g6[:, None]
+    out += np.float32(1e-6) * (np.abs(a) + np.abs(b) + np.abs(cc) + np.abs(e))
+    return np.maximum(out, 0, out=out)
+
+
+def fresnel_interval(cos_back_ub):
+    """(c_lo, (1 - c_lo)^5, max of c (1-c)^6 over [c_lo, 1]), each (r,)
+    float32, from cos_back_ub (r,) (see ggx_fresnel_bound)."""
+    c_lo2 = np.float32(0.5) * (1 - np.minimum(cos_back_ub, 1))
+    c_lo2 *= GGX_S2_REL
+    c_lo2 -= GGX_S2_ABS
+    np.maximum(c_lo2, 0, out=c_lo2)
+    c_lo = np.sqrt(c_lo2)
+    # (1 - c_lo)^5
+    s = 1 - c_lo
+    s5 = s * s
+    s5 *= s5
+    s5 *= s
+    # c (1-c)^6 rises on [0, 1/7] and falls after: its max over [c_lo, 1]
+    cm = np.maximum(c_lo, _C82)
+    g6 = (1 - cm) ** 6 * cm
+    return c_lo, s5, g6
+
+
+def fresnel_dielectric_ub(c_lo, eta):
+    """(r,) float32 >= F_d(c, eta) for c in [c_lo, 1]: F_d(c_lo, eta) for eta
+    in [1, GGX_FD_MONOTONE_ETA] (where F_d decreases in c), else 1."""
+    from .microfacet import fresnel_dielectric
+    fd = fresnel_dielectric(c_lo.astype(np.float64), eta.astype(np.float64)).astype(np.float32)
+    mono = (eta >= 1) & (eta <= GGX_FD_MONOTONE_ETA)
+    return np.where(mono, np.minimum(fd * np.float32(1 + 1e-6), 1), np.float32(1))
+
+
 def _glossy_lobe(points, rows, gi, c2, s, m2, widen=0.0):
     """Phong lobe bound (n+2)/(2pi) cos_lobe_ub^n for the glossy pairs gi
     (their points ``rows``) -> (lobe (rg,), ggx (rg,) or None) float32 (the
     specular albedo not applied): ``ggx`` the GGX rows' bound of M / rho_s
-    (receiver cosine included; their ``lobe`` 0), None without GGX rows.
+    (receiver cosine included; their ``lobe`` 0), None without GGX rows;
+    then also ``spec`` (rg,3), the pairs' specular factor: rho_s, and for
+    GGX rows their Fresnel bound over the node (ggx_fresnel_bound).
     widen > 0 (directional lights standing for up to a solid
     angle Omega_max, widen = WIDEN_SAMPLES Omega_max / (2 pi),
     shading.widened_exponent): every light's
@@ -297,22 +362,27 @@ def _glossy_lobe(points, rows, gi, c2, s, m2, widen=0.0):
     n = n + 2
     n *= INV_2PI
     lobe *= n
+    spec = np.take(points.specular, rows, axis=0)
     ggx = points.ggx_lobe
     if ggx is None:
-        return lobe, None
+        return lobe, None, spec
     gsel = np.take(ggx, rows)
     if not gsel.any():
-        return lobe, None
+        return lobe, None, spec
     # GGX rows: M <= F_ub D_ub / (4 n.wo (1 + Lambda(wo))), with G2 <= 1 / (1 +
-    # Lambda(wo)) and F <= A+ + B+ + C+ = rho_s (the E term is subtracted);
-    # not multiplied by the receiver cosine (it is in D G2 already)
+    # Lambda(wo)) and F_ub = ggx_fresnel_bound over the node (from the box
+    # trick about -wo); not multiplied by the receiver cosine (it is in D G2 already)
     t = np.take(ggx_table(points), rows, axis=0)
     a2 = np.ascontiguousarray(t[:, 0])
     d = ggx_d_bound(cos_lobe, a2, a2 + np.float32(0.5 * widen) if widen > 0 else None)
     d *= t[:, 16]
     lobe[gsel] = 0
     d[~gsel] = 0
-    return lobe, d
+    gg = np.flatnonzero(gsel)
+    sel = [np.take(v, gg) for v in c2g], [np.take(v, gg) for v in sg], np.take(m2g, gg)
+    cos_back = _cos_ub_cols(_frame_cols(np.take(points.frame_back, np.take(rows, gg), axis=0)), *sel)
+    spec[gg] = ggx_fresnel_bound(np.take(t, gg, axis=0), cos_back)
+    return lobe, d, spec
 
 
 def _glossy_rows(points, sel, any_glossy):
@@ -374,8 +444,7 @@ def _upper_bound_chunk(kind, points, sel, bbox_min, bbox_max, cone, any_glossy, 
     lg = None
     if glossy is not None:
         gi, rows = glossy
-        lobe, lg = _glossy_lobe(points, rows, gi, c2, s, m2, widen)
-        spec = np.take(points.specular, rows, axis=0)
+        lobe, lg, spec = _glossy_lobe(points, rows, gi, c2, s, m2, widen)
         mat[gi] += scale_rows(spec.copy(), lobe)
     scale_rows(mat, cos_recv)
     if lg is not None:
@@ -485,8 +554,7 @@ def _error_chunk(kind, points, pt, table, nodes, any_glossy, out, min_d2=0.0, wi
     lobe = lg = None
     if glossy is not None:
         gi, rows = glossy
-        lobe, lg = _glossy_lobe(points, rows, gi, c2, s, m2, widen)
-        sp = np.take(points.specular, rows, axis=0)
+        lobe, lg, sp = _glossy_lobe(points, rows, gi, c2, s, m2, widen)
         ilg = np.take(node, gi, axis=0)
         sdot = sp[:, 0] * ilg[:, 6]
         sdot += sp[:, 1] * ilg[:, 7]

@@ -154,13 +154,15 @@ class ShadingPoints:
                of Fresnel factor F(c) = A + B (1-c)^5 + C F_d(c, eta) - E c
                (1-c)^6 (the multiscatter weight folded in; E >= 0), and its
                ``specular`` is the bound of F, A+ + B+ + C+ (the glossy flag, blocks' bounds and
-               path weights read it) and its ``exponent`` is not used. None:
+               path weights read it; the per-pair bounds use the tighter
+               bounds.ggx_fresnel_bound) and its ``exponent`` is not used. None:
                every glossy lobe is Phong.
 
     Derived arrays are computed lazily and cached: ``mirror`` (P,3), the
     mirror direction r = 2 dot(n, wo) n - wo; ``frame_normal`` and
     ``frame_mirror`` (P,3,3), the rows (t, b, z) of orthonormal frames about
-    z = n and z = r (for the box trick in bounds.py); ``glossy`` (P,) bool,
+    z = n and z = r (for the box trick in bounds.py; ``frame_back`` about
+    z = -wo); ``glossy`` (P,) bool,
     rho_s > 0 in some channel.
     """
 
@@ -269,6 +271,16 @@ class ShadingPoints:
         if self._frame_r is None:
             self._frame_r = _frame(self.mirror)
         return self._frame_r
+
+    @property
+    def frame_back(self) -> np.ndarray:
+        """(P,3,3) float32 rows t, b, -wo: orthonormal frame about the
+        direction away from the viewer (the GGX Fresnel bound, bounds.py)."""
+        f = getattr(self, "_frame_b", None)
+        if f is None or f.shape[0] != self.wo.shape[0]:
+            f = _frame(-self.wo)
+            self._frame_b = f
+        return f
 
     def take(self, idx) -> "ShadingPoints":
         """The subset (or gather with repeats) ``idx`` (index array or

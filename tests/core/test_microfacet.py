@@ -249,3 +249,187 @@ def test_error_zero_equals_reference_with_ggx(block):
     y, yr = cut.radiance @ LUMINANCE, ref.radiance @ LUMINANCE
     keep = yr > 0.01 * yr.mean()
     assert np.mean(np.abs(y - yr)[keep] / yr[keep]) < 0.02
+
+
+# ---------------------------------------------------------------------------
+# the Fresnel bound over a node (bounds.ggx_fresnel_bound)
+
+
+def test_fresnel_bound_holds_on_its_interval():
+    """F(c) <= ggx_fresnel_bound for every c in [c_lo, 1], c_lo =
+    sqrt((1 - cos_back_ub) / 2), over random coefficients (negative A and E
+    included) and eta in [0.1, 8] (outside the monotone range F_d <= 1)."""
+    from lightcuts_core.bounds import ggx_fresnel_bound
+    rng = np.random.default_rng(700)
+    r = 4000
+    t = np.zeros((r, 24), np.float32)
+    t[:, 1] = np.where(rng.random(r) < 0.8, rng.uniform(1.0, 3.5, r), rng.uniform(0.1, 8.0, r))
+    t[:, 2:5] = rng.uniform(-0.5, 1.0, (r, 3))
+    t[:, 5:8] = rng.uniform(0, 1.0, (r, 3))
+    t[:, 8:11] = rng.uniform(0, 1.5, (r, 3))
+    t[:, 11:14] = rng.uniform(-0.5, 2.0, (r, 3))
+    cos_back = rng.uniform(0, 1, r).astype(np.float32)
+    cos_back[rng.random(r) < 0.2] = 0
+    cos_back[rng.random(r) < 0.1] = 1
+    bound = ggx_fresnel_bound(t, cos_back)
+    c_lo = np.sqrt((1 - cos_back.astype(np.float64)) / 2)
+    for u in np.linspace(0, 1, 201):
+        c = (c_lo + u * (1 - c_lo)).astype(np.float32)
+        f = microfacet.fresnel(c, t[:, 1], t[:, 2:5], t[:, 5:8], t[:, 8:11], t[:, 11:14])
+        bad = f > bound
+        assert not bad.any(), f"u {u}: {int(bad.sum())} violations, e.g. {f[bad][:3]} > {bound[bad][:3]}"
+
+
+def _dielectric_points(rng, p, grazing=False):
+    """Principled-like dielectric GGX points (no diffuse), eta 1.5."""
+    pts = ggx_points(rng, p)
+    g = pts.ggx.copy()
+    g[:, 0] = rng.uniform(0.1, 1.0, p) ** 4
+    g[:, 1] = 1.5
+    g[:, 2:8] = 0
+    g[:, 8:11] = rng.uniform(0.2, 1.5, (p, 3))
+    g[:, 11:14] = 0
+    n, wo = pts.normal.astype(np.float64), pts.wo.astype(np.float64)
+    if grazing:
+        # views within 0.5..3 degrees of the horizon
+        t = np.cross(n, unit(rng, p))
+        t /= np.linalg.norm(t, axis=1, keepdims=True)
+        wo = t + n * np.tan(np.radians(rng.uniform(0.5, 3.0, p)))[:, None]
+        wo /= np.linalg.norm(wo, axis=1, keepdims=True)
+    return ShadingPoints(pts.position, n, n, wo, np.zeros((p, 3)), g[:, 8:11], np.zeros(p), ggx=g)
+
+
+def _boxes_towards(rng, pts, dirs, dist, size):
+    """Boxes of half extent ``size`` centred at x + dist dirs (P,3)."""
+    c = pts.position + dist * dirs
+    return (c - size).astype(np.float32), (c + size).astype(np.float32)
+
+
+def test_fresnel_bound_is_tighter_away_from_grazing(monkeypatch):
+    """Dielectric pairs whose lights all lie within ~70 degrees of the view:
+    the bound with the node's Fresnel bound is conservative and below a
+    tenth of the old one (F <= A+ + B+ + C+ = rho_s) on every pair."""
+    from lightcuts_core import bounds
+    rng = np.random.default_rng(710)
+    p = 6000
+    pts = _dielectric_points(rng, p)
+    n, wo = pts.normal.astype(np.float64), pts.wo.astype(np.float64)
+    # directions within 60 degrees of wo (above the horizon), box radius 1/4 of the distance
+    d = wo + 0.8 * unit(rng, p)
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    d = np.where((np.sum(d * n, 1) > 0.05)[:, None], d, n)
+    dist = rng.uniform(1, 5, p)[:, None]
+    bmin, bmax = _boxes_towards(rng, pts, d, dist, 0.25 * dist / math.sqrt(3))
+    intensity = rng.random((p, 3)).astype(np.float32)
+    new = upper_bound_mg("omni", pts, None, bmin, bmax)
+    pos = lights_in_boxes(rng, bmin, bmax, K)
+    lights = dict(omni_position=pos, omni_spot_axis=np.zeros((p * K, 3), np.float32),
+                  omni_spot_cos_half=np.full(p * K, -2, np.float32), omni_spot_blend=np.zeros(p * K, np.float32))
+    _check("omni", pts, new, lights, K, intensity, NodeTable(bmin, bmax, intensity), np.arange(p))
+    monkeypatch.setattr(bounds, "ggx_fresnel_bound",
+                        lambda t, cos_back: np.maximum(t[:, 2:5], 0) + t[:, 5:8] + t[:, 8:11])
+    old = upper_bound_mg("omni", pts, None, bmin, bmax)
+    lit = old.max(1) > 0
+    assert lit.mean() > 0.5
+    assert np.all(new[lit] < 0.1 * old[lit])
+
+
+def test_fresnel_bound_holds_near_grazing():
+    """Grazing views and lights near the backward direction -wo (c -> 0,
+    F -> 1): the bound stays >= the exact M*G; there it is close to the old one."""
+    rng = np.random.default_rng(720)
+    p = 6000
+    pts = _dielectric_points(rng, p, grazing=True)
+    n, wo = pts.normal.astype(np.float64), pts.wo.astype(np.float64)
+    # lights a little above -wo (wi = -wo + n tan(0.5..10 deg)), small boxes
+    d = -wo + n * np.tan(np.radians(rng.uniform(0.5, 10, p)))[:, None]
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    dist = rng.uniform(1, 5, p)[:, None]
+    bmin, bmax = _boxes_towards(rng, pts, d, dist, 0.02 * dist)
+    intensity = rng.random((p, 3)).astype(np.float32)
+    bound = upper_bound_mg("omni", pts, None, bmin, bmax)
+    pos = lights_in_boxes(rng, bmin, bmax, K)
+    lights = dict(omni_position=pos, omni_spot_axis=np.zeros((p * K, 3), np.float32),
+                  omni_spot_cos_half=np.full(p * K, -2, np.float32), omni_spot_blend=np.zeros(p * K, np.float32))
+    mg, b = _check("omni", pts, bound, lights, K, intensity, NodeTable(bmin, bmax, intensity), np.arange(p))
+    # the exact F there is large: the bound's Fresnel factor is most of C
+    from lightcuts_core.bounds import ggx_fresnel_bound, _cos_ub_cols, _box, _frame_cols
+    _, _, c2, s, m2 = _box(bmin, bmax, pts.position)
+    cb = _cos_ub_cols(_frame_cols(pts.frame_back), c2, s, m2)
+    f = ggx_fresnel_bound(ggx_table(pts), cb)
+    assert np.median(f / pts.ggx[:, 8:11]) > 0.5
+
+
+@pytest.mark.parametrize("kind", ["omni", "directional"])
+def test_block_bound_is_conservative_and_tighter(kind, monkeypatch):
+    """The block bound (blockcuts.group_upper_bound_mg) over blocks of 4
+    GGX points (nearby positions, spread normals and views, shared or mixed
+    eta) >= the exact M*G of every point of the block and every light of
+    the node; on dielectric blocks it is below the bound with F <= rho_s."""
+    from lightcuts_core import blockcuts
+    rng = np.random.default_rng(730 if kind == "omni" else 731)
+    b, m = 3000, 4
+    pts = ggx_points(rng, b * m)
+    g = pts.ggx.copy()
+    same = np.repeat(rng.random(b) < 0.7, m)
+    g[same, 1] = np.repeat(g[::m, 1], m)[same]
+    centre = np.repeat(rng.normal(size=(b, 3)) * 3, m, 0)
+    position = centre + rng.normal(size=(b * m, 3)) * np.repeat(rng.uniform(0.001, 0.1, (b, 1)), m, 0)
+    n = np.repeat(unit(rng, b), m, 0) + 0.2 * unit(rng, b * m)
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    wo = np.repeat(unit(rng, b), m, 0) + 0.2 * unit(rng, b * m)
+    wo /= np.linalg.norm(wo, axis=1, keepdims=True)
+    wo *= np.where(np.sum(wo * n, 1) < 0, -1, 1)[:, None]
+    # a third of the blocks: dielectric GGX points without a diffuse lobe
+    diffuse = pts.diffuse.copy()
+    specular = pts.specular.copy()
+    dq = np.arange(b * m) < (b // 3) * m
+    g[dq, 0] = rng.uniform(0.1, 1.0, int(dq.sum())) ** 4
+    g[dq, 2:8] = 0
+    g[dq, 11:14] = 0
+    g[dq, 8:11] = rng.uniform(0.2, 1.5, (int(dq.sum()), 3))
+    specular[dq] = g[dq, 8:11]
+    diffuse[dq] = 0
+    pts = ShadingPoints(position, n, n, wo, diffuse, specular, np.zeros(b * m), ggx=g)
+    groups = blockcuts._Groups(pts, np.arange(b * m))
+    start = np.arange(0, b * m, m)
+    groups.add(start, start + m, np.ones(b, np.int32), np.arange(b))
+    rows = groups.table
+    one = ShadingPoints(centre[::m], n[::m], n[::m], wo[::m], np.zeros((b, 3)), np.zeros((b, 3)), np.zeros(b))
+    if kind == "omni":
+        bmin, bmax = random_boxes(rng, one)
+        bmin, bmax = bmin - 0.2, bmax + 0.2
+        far = np.all((bmin > centre[::m] + 0.5) | (bmax < centre[::m] - 0.5), axis=1)
+        bmin, bmax = bmin[far], bmax[far]
+        keep = np.flatnonzero(far)
+    else:
+        axis, half, _ = random_cones(rng, b)
+        half = rng.uniform(0, 0.3, b)
+        d = directions_in_cones(rng, axis, half, K).reshape(b, K, 3)
+        bmin, bmax = d.min(1), d.max(1)
+        keep = np.arange(b)
+    bound = blockcuts.group_upper_bound_mg(kind, rows[keep], bmin, bmax)
+    k = keep.size
+    if kind == "omni":
+        pos = lights_in_boxes(rng, bmin, bmax, K)
+        lights = dict(omni_position=pos, omni_spot_axis=np.zeros((k * K, 3), np.float32),
+                      omni_spot_cos_half=np.full(k * K, -2, np.float32), omni_spot_blend=np.zeros(k * K, np.float32))
+    else:
+        lights = dict(directional_direction=d[keep].reshape(-1, 3).astype(np.float32))
+    # every point of each block with every light of its node
+    point_idx = (keep[:, None, None] * m + np.arange(m)[None, :, None] + 0 * np.arange(K)[None, None, :]).ravel()
+    light_idx = (np.arange(k)[:, None, None] * K + 0 * np.arange(m)[None, :, None] + np.arange(K)[None, None, :]).ravel()
+    mg, _, _ = eval_mg(kind, pts, point_idx, lights, light_idx)
+    bb = np.repeat(bound, m * K, 0)
+    bad = mg > bb
+    assert not bad.any(), f"{int(bad.sum())} violations, e.g. {mg[bad][:3]} > {bb[bad][:3]}"
+    assert (mg.max(1) > 0).mean() > 0.1
+    # the old Fresnel factor (max K rho_s per channel) instead of the new one
+    monkeypatch.setattr(blockcuts, "fresnel_interval", lambda cb: (cb * 0, cb * 0 + 1, cb * 0))
+    monkeypatch.setattr(blockcuts, "fresnel_dielectric_ub", lambda c_lo, eta: c_lo * 0 + 1)
+    old = blockcuts.group_upper_bound_mg(kind, rows[keep], bmin, bmax)
+    diel = np.all((g[:, 2:8] == 0).reshape(b, m, 6).all(2) & (g[:, 0] > 0).reshape(b, m), axis=1)[keep]
+    diel &= (pts.diffuse.reshape(b, m, 3).max((1, 2)) == 0)[keep] & (old.max(1) > 0)
+    assert np.all(bound <= old * (1 + 1e-6))
+    assert diel.sum() > 100
+    assert np.median(bound[diel].max(1) / old[diel].max(1)) < 0.5
