@@ -1,0 +1,124 @@
+"""IES profiles (lightcuts_core/ies.py), built from plain text: Cycles'
+scale and orientation at the table's nodes, the symmetric forms expanding
+to the full table, the bound above every evaluation, bad files refused
+with a message."""
+
+import math
+import os
+
+import numpy as np
+import pytest
+
+from lightcuts_core import ies
+
+DATA = os.path.join(os.path.dirname(__file__), "..", "data", "ies")
+SPOT = os.path.join(DATA, "asymmetric_spot.ies")
+
+
+def _profile_text(v, h, candela, multiplier=1.0, ballast=1.0, tilt="TILT=NONE", ptype=1):
+    rows = "\n".join(" ".join(f"{c:g}" for c in row) for row in np.atleast_2d(candela))
+    return (f"IESNA:LM-63-2002\n[TEST] x\n{tilt}\n1 1000 {multiplier:g} {len(v)} {len(h)} {ptype} 2 0 0 0\n"
+            f"{ballast:g} 1.0 10\n{' '.join(map(str, v))}\n{' '.join(map(str, h))}\n{rows}\n")
+
+
+def _direction(v_deg, h_deg):
+    """The light-frame direction of vertical angle v (from -Z) and horizontal
+    angle h (h = atan2(x, y) + pi)."""
+    v, h = np.radians(v_deg), np.radians(h_deg) - math.pi
+    return np.stack([np.sin(v) * np.sin(h), np.sin(v) * np.cos(h), -np.cos(v)], -1)
+
+
+def test_table_nodes_are_the_candela_times_cycles_factor():
+    p = ies.load_ies(SPOT)
+    factor = 1.5 * 1.0 * 1.0 * 4 * math.pi / 177.83
+    rows = np.array([[float(x.strip(",")) for x in line.replace(",", " ").split()]
+                     for line in open(SPOT).read().splitlines()[11:]])
+    vs, hs = np.meshgrid([15, 30, 45, 60, 75], [0, 90, 180, 270, 359.999], indexing="ij")
+    got = p.evaluate(_direction(vs.ravel(), hs.ravel()))
+    want = factor * rows[:, 1:6].T.ravel()         # rows: per horizontal angle, its vertical column
+    np.testing.assert_allclose(got, want, rtol=1e-4)
+    # straight down (v = 0) every column holds the same value
+    np.testing.assert_allclose(p.evaluate(np.array([[0, 0, -1.0]])), factor * 450, rtol=1e-6)
+    # beyond the last vertical angle (90 deg: the upper hemisphere) nothing
+    assert np.all(p.evaluate(_direction(np.array([91.0, 120, 180]), np.array([0.0, 45, 200]))) == 0)
+
+
+def test_orientation_is_cycles():
+    """v = acos(-z): straight down the light's -Z is v = 0; h = atan2(x, y) + pi:
+    the 0 deg column is the light's -Y, 90 deg -X, 180 deg +Y, 270 deg +X."""
+    p = ies.parse_ies(_profile_text([0, 45, 90], [0, 90, 180, 270, 360],
+                                    [[1, 1, 0], [2, 2, 0], [3, 3, 0], [4, 4, 0], [1, 1, 0]]))
+    f = ies.CANDELA_TO_FAC
+    d = np.array([[0, -1, -1.0], [-1, 0, -1], [0, 1, -1], [1, 0, -1]])
+    np.testing.assert_allclose(p.evaluate(d), f * np.array([1, 2, 3, 4]), rtol=1e-5)
+    # the rotation to the light's frame: a light turned 90 deg about Z sees +X as its -Y
+    rot = np.array([[[0.0, -1, 0], [1, 0, 0], [0, 0, 1]]])     # columns: its X, Y, Z in world
+    local = ies.light_frame_directions(rot, np.array([0]), np.array([[1.0, 0, -1]]))
+    np.testing.assert_allclose(local, [[0, -1, -1]], atol=1e-12)
+
+
+def test_symmetric_forms_expand_to_the_full_circle():
+    v = [0, 30, 60, 90]
+    quad = [[5, 4, 2, 0], [3, 3, 1, 0]]                        # h = 0, 90
+    full = quad + [quad[0]] + [quad[1]] + [quad[0]]            # h = 0, 90, 180, 270, 360
+    a = ies.parse_ies(_profile_text(v, [0, 90], quad))
+    b = ies.parse_ies(_profile_text(v, [0, 90, 180, 270, 360], full))
+    np.testing.assert_allclose(a.h_angles, b.h_angles)
+    np.testing.assert_allclose(a.intensity, b.intensity)
+    rng = np.random.default_rng(1)
+    d = rng.normal(size=(1000, 3))
+    np.testing.assert_allclose(a.evaluate(d), b.evaluate(d))
+    # one horizontal angle: rotationally symmetric
+    c = ies.parse_ies(_profile_text(v, [0], [quad[0]]))
+    np.testing.assert_allclose(c.evaluate(_direction(np.full(8, 30.0), np.linspace(0, 359, 8))),
+                               ies.CANDELA_TO_FAC * 4, rtol=1e-6)
+    # TILT=INCLUDE data is skipped; multiplier and ballast scale
+    t = ies.parse_ies(_profile_text(v, [0], [quad[0]], multiplier=2, ballast=0.5,
+                                    tilt="TILT=INCLUDE\n1\n3\n0 45 90\n1 0.9 0.8"))
+    np.testing.assert_allclose(t.intensity, c.intensity)
+
+
+def test_bound_is_above_every_evaluation():
+    rng = np.random.default_rng(7)
+    d = rng.normal(size=(200_000, 3))
+    worst = 0.0
+    for trial in range(30):
+        nv, nh = rng.integers(2, 12), rng.integers(1, 9)
+        v = np.sort(rng.choice(np.arange(1, 180), nv - 1, replace=False)).tolist()
+        v = [0] + v
+        h = [0] + np.sort(rng.choice(np.arange(1, 360), nh - 1, replace=False)).tolist() if nh > 1 else [0]
+        if nh > 1:
+            h = h + [360]
+        # spiky tables (zeros beside large values) make the cubic overshoot most
+        cand = rng.random((len(h), nv)) * (rng.random((len(h), nv)) < 0.3) * 1000
+        cand[-1] = cand[0]
+        p = ies.parse_ies(_profile_text(v, h, cand))
+        vals = p.evaluate(d)
+        assert np.all(vals >= 0) and np.all(np.isfinite(vals))
+        assert vals.max() <= p.max_value() * (1 + 1e-12)
+        if p.intensity.max() > 0:
+            worst = max(worst, vals.max() / p.intensity.max())
+    assert worst > 1.0            # the cubic does overshoot the table: a max-of-table bound would be wrong
+    p = ies.load_ies(SPOT)
+    assert p.evaluate(d).max() <= p.max_value()
+
+
+@pytest.mark.parametrize("text, message", [
+    ("", "empty"),
+    ("IESNA:LM-63\n1 2 3\n", "TILT"),
+    (_profile_text([0, 90], [0], [[1, 0]], ptype=2), "type 2"),
+    (_profile_text([0, 90], [0], [[1, 0]]).rsplit("\n", 2)[0], "candela"),
+    (_profile_text([0, 90], [10], [[1, 0]]), "start at 10"),
+    (_profile_text([5, 90], [0], [[1, 0]]), "start at 5"),
+    (_profile_text([0, 90], [0, 100], [[1, 0], [1, 0]]), "end at 100"),
+    (_profile_text([0, 0], [0], [[1, 0]]), "increase"),
+    ("TILT=NONE\n1 1000 1 x 1 1 2 0 0 0 1 1 10\n", "not a number"),
+])
+def test_bad_profiles_are_refused_with_a_message(text, message):
+    with pytest.raises(ies.IESError, match=message):
+        ies.parse_ies(text)
+
+
+def test_missing_file_names_the_file(tmp_path):
+    with pytest.raises(ies.IESError, match="nowhere.ies"):
+        ies.load_ies(tmp_path / "nowhere.ies")
