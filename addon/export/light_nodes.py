@@ -112,8 +112,12 @@ class _Evaluator:
             a, b = self.socket(ins[1], "color"), self.socket(ins[2], "color")
             r = blend(node.blend_type, np.array([[f]]), a[None], b[None])[0]
             return np.clip(r, 0.0, 1.0) if node.clamp_result else r
-        self._warn(node, "is not evaluated for lights (only constant Emission, Blackbody, RGB, Value, "
-                         "Math and Mix are)")
+        if kind == "ShaderNodeTexIES":
+            self._warn(node, "is an IES profile, not rendered yet (the light shines the same in every "
+                             "direction)")
+        else:
+            self._warn(node, "is not evaluated for lights (only constant Emission, Blackbody, RGB, Value, "
+                             "Math and Mix are)")
         return self._default(feeding, "color" if feeding.type in ("RGBA", "VECTOR") else "float")
 
     def shader(self, sock):

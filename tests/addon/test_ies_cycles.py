@@ -1,0 +1,73 @@
+"""IES profiles against Cycles 5.0.1 (tests/data/make_ies_refs.py,
+tests/data/ies_scenes.py): the meaning of lightcuts_core/ies.py (the
+candela scale, the orientation in the light's frame, the interpolation)
+checked on a floor lit by one turned point light whose Emission Strength
+is an IES Texture (external file and internal text): the floor's radiance
+rho/pi x P/(4 pi) x Fac(R^T d) x cos / d^2 at each pixel centre against
+Cycles' pixels, mean relative error <= 2%. The same with the light's
+rotation ignored, or without the profile, is far off, so the test can
+fail. The renderer does not apply profiles yet: the export names the
+light and the node in a warning."""
+
+import os
+import sys
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+oiio = pytest.importorskip("OpenImageIO")
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+DATA = os.path.join(HERE, "..", "data")
+sys.path.insert(0, DATA)
+
+import check_units  # noqa: E402
+import ies_scenes  # noqa: E402
+from lightcuts_core.ies import load_ies  # noqa: E402
+
+MEAN_REL_ERR = 0.02
+
+
+def reference(name):
+    path = os.path.join(DATA, f"cycles_ies_{name}.exr")
+    if not os.path.exists(path):
+        pytest.fail(f"{path} is missing: run tests/data/make_ies_refs.py")
+    return np.asarray(oiio.ImageBuf(path).get_pixels(oiio.FLOAT), np.float64)[..., :3]
+
+
+def floor_radiance(rotation):
+    """(SIZE*SIZE,) the floor's radiance at the pixel centres from the core's
+    profile, the light turned by `rotation` (3,3) (None: no profile)."""
+    x = ies_scenes.pixel_points().reshape(-1, 3)
+    d = x - np.array(ies_scenes.LIGHT_LOCATION)
+    dist = np.linalg.norm(d, axis=1)
+    fac = 1.0 if rotation is None else load_ies(ies_scenes.IES_FILE).evaluate(d @ rotation)   # R^T d
+    intensity = ies_scenes.POWER / (4 * np.pi) * fac
+    return ies_scenes.ALBEDO / np.pi * intensity * (-d[:, 2] / dist) / dist ** 2
+
+
+def _stats(img, ref):
+    m = ref > 0.01 * ref.mean()
+    rel = np.abs(img[m] - ref[m]) / ref[m]
+    return float(rel.mean()), float(np.percentile(rel, 95)), int(m.sum())
+
+
+@pytest.mark.parametrize("name", ies_scenes.NAMES)
+def test_ies_profile_meaning_matches_cycles(name):
+    import mathutils
+    rot = np.array(mathutils.Euler(ies_scenes.LIGHT_ROTATION, "XYZ").to_matrix())
+    ref = reference(name)[..., 1].ravel()          # (a white light: every channel alike)
+    mean, p95, n = _stats(floor_radiance(rot), ref)
+    unturned, _, _ = _stats(floor_radiance(np.eye(3)), ref)
+    uniform, _, _ = _stats(floor_radiance(None), ref)
+    print(f"IES {name}: mean |rel err| {100 * mean:.2f}%, p95 {100 * p95:.2f}% over {n} px; rotation "
+          f"ignored {100 * unturned:.1f}%, no profile {100 * uniform:.1f}%")
+    assert mean <= MEAN_REL_ERR
+    assert unturned > 5 * MEAN_REL_ERR and uniform > 5 * MEAN_REL_ERR
+
+
+def test_the_export_names_the_ies_node(addon):
+    ies_scenes.build("external")
+    arrays, warnings = check_units.lights_mod.export_lights(bpy.context.evaluated_depsgraph_get(), 256, 0)
+    assert any("PointIES" in w and "Profile" in w and "IES" in w for w in warnings), warnings
