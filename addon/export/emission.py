@@ -14,8 +14,11 @@ surface and stops them 2e-4 short of the light
 (``lightcuts_core.shadow.shadow_offset``), so grazing shadow rays would
 otherwise end beyond the emitting face and be blocked by it.
 
-Not modelled: the emissive surface itself is not drawn bright (the core has
-no emission term for camera rays); emission textures are averaged.
+The surface itself, seen by camera and specular rays, is drawn with its
+emission evaluated per hit (textured emission included: lightcuts_core's
+specular paths). The light it casts on the scene is each material's mean
+emission over its surface: an emission texture's pattern is not in the
+light it casts (the warning says so).
 """
 
 from __future__ import annotations
@@ -93,6 +96,7 @@ def export_emission(tri_vertices: np.ndarray, tri_material: np.ndarray, emission
     }
     names = sorted({mat_names[i] for i in np.unique(tri_material[tri])})
     warnings.append(
-        f"Emissive material(s) {', '.join(repr(x) for x in names)}: {tri.size} triangles lit the scene as "
-        f"{2 * owner.size} oriented lights; the emitting surfaces themselves are not drawn bright")
+        f"Emissive material(s) {', '.join(repr(x) for x in names)}: {tri.size} triangles light the scene as "
+        f"{2 * owner.size} oriented lights with each material's mean emission (an emission texture's "
+        "pattern is seen on the surface, not in the light it casts)")
     return arrays, warnings

@@ -43,7 +43,10 @@ def test_emissive_quad_matches_area_light(empty_scene):
     # each side carries L A in total
     np.testing.assert_allclose(lc.oriented_intensity.sum(0), 2 * strength * size * size, rtol=1e-5)
     emissive = record["result"].radiance.copy()
-    assert any("'Glow'" in m for level, m in record["reports"] if level == 'WARNING')
+    glow = [m for level, m in record["reports"] if level == 'WARNING' and "'Glow'" in m]
+    # what it says is true: the light cast carries the mean emission; the
+    # surface itself is drawn (specular paths see emitters since session 7)
+    assert len(glow) == 1 and "mean emission" in glow[0] and "not drawn" not in glow[0]
 
     # the same as a one-sided area light facing down, of power L pi A
     bpy.data.objects.remove(quad)
