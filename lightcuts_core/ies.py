@@ -2,7 +2,9 @@
 
 A light whose node tree feeds an IES Texture's Fac into its Emission
 Strength is brightened or dimmed per direction by the profile. This module
-holds the profile alone (parsing and evaluation), independent of Blender:
+holds the profile (parsing and evaluation, independent of Blender) and
+``IESLights``, the scene's profiles per omni light (Scene.ies_omni), whose
+``factor`` shading applies to M*G:
 
     profile = parse_ies(text)                # or load_ies(path)
     fac = profile.evaluate(local_dirs)       # (R,) for (R, 3) directions
@@ -228,3 +230,44 @@ def light_frame_directions(light_to_world: np.ndarray, light_idx: np.ndarray,
     light to the point -> (R, 3) local directions (R^T d)."""
     rot = np.asarray(light_to_world, np.float64)[np.asarray(light_idx)]
     return np.einsum("rji,rj->ri", rot, np.asarray(light_to_point, np.float64))
+
+
+@dataclasses.dataclass(eq=False)
+class IESLights:
+    """The IES profiles of a scene's omni lights (Scene.ies_omni).
+
+    profile (No,) int32: each omni light's index into ``profiles``, -1 for a
+    light without one; to_world (No, 3, 3) float32: each light's rotation
+    (columns = its X, Y, Z axes in world space); profiles: the IESProfiles.
+    The light's exported intensity (Scene.omni_intensity) is its uniform
+    intensity x the profile's ``max_value()``, so that the light tree's
+    bounds hold unchanged; shading multiplies M*G by ``factor`` <= 1.
+    """
+    profile: np.ndarray
+    to_world: np.ndarray
+    profiles: tuple
+
+    def validate(self, n_omni: int) -> None:
+        if self.profile.shape != (n_omni,) or self.to_world.shape != (n_omni, 3, 3):
+            raise ValueError(f"ies_omni: profile {self.profile.shape} and to_world {self.to_world.shape} "
+                             f"must be ({n_omni},) and ({n_omni}, 3, 3)")
+        if self.profile.size and (self.profile.min() < -1 or self.profile.max() >= len(self.profiles)):
+            raise ValueError("ies_omni: profile indices must lie in [-1, number of profiles)")
+
+    def factor(self, light_idx: np.ndarray, wi: np.ndarray) -> np.ndarray | None:
+        """(R,) float32 Fac / max_value in [0, 1] for pairs (light_idx (R,),
+        wi (R, 3) from the point to the light); None when no pair's light has
+        a profile."""
+        prof = self.profile[np.asarray(light_idx)]
+        rows = np.flatnonzero(prof >= 0)
+        if not rows.size:
+            return None
+        out = np.ones(prof.shape[0], np.float32)
+        for k in np.unique(prof[rows]):          # (a loop over the profiles, a handful)
+            r = rows[prof[rows] == k]
+            # the direction from the light to the point, in the light's frame: R^T (-wi)
+            local = light_frame_directions(self.to_world, np.asarray(light_idx)[r], -np.asarray(wi)[r])
+            p = self.profiles[k]
+            bound = p.max_value()
+            out[r] = p.evaluate(local) / bound if bound > 0 else 0.0
+        return out

@@ -314,6 +314,13 @@ def _emit(scene, n: int, rng: np.random.Generator, offset: float):
         d /= np.linalg.norm(d, axis=1, keepdims=True)
         direction[sel] = d
         origin[sel] = pos + offset * d
+        ies_lights = getattr(scene, "ies_omni", None)
+        if ies_lights is not None:
+            # an IES light's intensity is its profile's bound: each particle
+            # carries the profile's Fac / bound in its direction (ies.IESLights)
+            f = ies_lights.factor(li, -d)
+            if f is not None:
+                power[sel] *= f[:, None]
         counts_per_kind["omni"] = int(sel.size)
 
     sel = np.flatnonzero(g == 1)

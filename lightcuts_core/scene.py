@@ -209,6 +209,9 @@ class Scene:
     # (instant_radiosity.py, shading.eval_mg).
     n_vpl: int = 0
     vpl_clamp: float = 0.0
+    # IES profiles of omni lights (ies.IESLights), None = none; not saved
+    # in .npz files (save_scene refuses a scene holding them).
+    ies_omni: object = None
     # Surface terms beyond the diffuse + Phong model (surface.py), one row per
     # material; None = the default for every material (alpha 1, no emission,
     # no transmission, IOR 1.5).
@@ -456,6 +459,11 @@ class Scene:
             raise SceneError("camera_to_world: the camera matrix is singular")
         self._validate_camera_matrices()
         self._validate_ranges()
+        if self.ies_omni is not None:
+            try:
+                self.ies_omni.validate(self.omni_position.shape[0])
+            except (AttributeError, ValueError) as exc:
+                raise SceneError(f"ies_omni: {exc}") from None
         return self
 
     def _validate_objects(self) -> None:
@@ -651,6 +659,8 @@ def face_normals(tri_vertices: np.ndarray) -> np.ndarray:
 def save_scene(path: str | os.PathLike, scene: Scene) -> None:
     """Write a validated scene as a versioned, compressed .npz."""
     scene.validate()
+    if scene.ies_omni is not None:
+        raise SceneError("ies_omni: scenes with IES profiles cannot be saved as .npz yet")
     data = {name: getattr(scene, name)
             for name in list(_ARRAY_FIELDS) + list(_OPTIONAL_MATERIAL_ARRAYS) + list(_OPTIONAL_AREA_ARRAYS)
             + list(_OPTIONAL_DIRECTIONAL)}

@@ -940,8 +940,23 @@ def eval_mg(kind: str, points: ShadingPoints, point_idx, lights, light_idx):
     if kind not in ("omni", "oriented"):
         raise ValueError(f"eval_mg: unknown light kind {kind!r}")
     if _fast_path(kind, light_idx):
-        return _eval_mg_fast(kind, points, point_idx, lights, light_idx)
-    return _eval_mg_general(kind, points, point_idx, lights, light_idx)
+        mg, wi, dist = _eval_mg_fast(kind, points, point_idx, lights, light_idx)
+    else:
+        mg, wi, dist = _eval_mg_general(kind, points, point_idx, lights, light_idx)
+    _ies_scale(kind, lights, light_idx, mg, wi)
+    return mg, wi, dist
+
+
+def _ies_scale(kind, lights, light_idx, mg, wi):
+    """mg (R,3) *= the IES profile's Fac / its bound (<= 1; ies.IESLights)
+    for omni lights with a profile (Scene.ies_omni): the intensity I of such
+    a light is exported as its uniform intensity x the bound."""
+    ies_lights = _light_scalar(lights, "ies_omni", None) if kind == "omni" else None
+    if ies_lights is None or not light_idx.size:
+        return
+    f = ies_lights.factor(light_idx, wi)
+    if f is not None:
+        mg *= f[:, None]
 
 
 def _fast_path(kind, light_idx) -> bool:
@@ -958,7 +973,9 @@ def eval_mg_rays(kind: str, points: ShadingPoints, point_idx, lights, light_idx,
     light_idx = np.asarray(light_idx)
     ray_offset = np.float32(ray_offset)
     if _fast_path(kind, light_idx):
-        return _eval_mg_fast(kind, points, point_idx, lights, light_idx, ray_offset)
+        mg, wi, tfar, lit = _eval_mg_fast(kind, points, point_idx, lights, light_idx, ray_offset)
+        _ies_scale(kind, lights, light_idx, mg, wi)
+        return mg, wi, tfar, lit
     mg, wi, dist = eval_mg(kind, points, point_idx, lights, light_idx)
     # M*G >= 0 per channel, so the sum is 0 exactly when every channel is.
     lit = mg[:, 0] + mg[:, 1] + mg[:, 2] > 0

@@ -7,10 +7,13 @@ nothing). ``light_node_factor(light, name)`` evaluates that shader when it
 is a constant: Emission (Color, Strength), Blackbody
 (``lightcuts_core.blackbody``), RGB, Value, Math, Mix (float and colour,
 Cycles' blend modes), Add Shader and Mix Shader of emissions, Reroute and
-muted nodes. Returns (factor (3,) float64, warnings): every other node
-reached (a texture, IES Texture, Light Falloff, geometry inputs: anything
-that varies over the light's directions or the shaded point) is named in a
-warning with the light, and its socket's own value is used instead.
+muted nodes, and an IES Texture (lightcuts_core.ies) whose Fac feeds the
+Emission's Strength directly on a point light of radius 0 or a spot light.
+Returns (factor (3,) float64, warnings, profile): every other node reached
+(a texture, an IES Texture elsewhere, Light Falloff, geometry inputs:
+anything that varies over the light's directions or the shaded point) is
+named in a warning with the light, and its socket's own value is used
+instead.
 """
 
 from __future__ import annotations
@@ -33,8 +36,10 @@ def _output(tree):
 
 
 class _Evaluator:
-    def __init__(self, name):
+    def __init__(self, name, allow_ies=False):
         self.name = name
+        self.allow_ies = allow_ies
+        self.profile = None
         self.warnings: list[str] = []
         self._warned: set = set()
 
@@ -113,12 +118,38 @@ class _Evaluator:
             r = blend(node.blend_type, np.array([[f]]), a[None], b[None])[0]
             return np.clip(r, 0.0, 1.0) if node.clamp_result else r
         if kind == "ShaderNodeTexIES":
-            self._warn(node, "is an IES profile, not rendered yet (the light shines the same in every "
-                             "direction)")
+            return self._ies(node, feeding)
         else:
             self._warn(node, "is not evaluated for lights (only constant Emission, Blackbody, RGB, Value, "
                              "Math and Mix are)")
         return self._default(feeding, "color" if feeding.type in ("RGBA", "VECTOR") else "float")
+
+    def _ies(self, node, feeding):
+        """An IES Texture: rendered when its Fac feeds the Emission's Strength
+        directly, its Vector unlinked, on a point or spot light (the profile
+        goes to self.profile; its own Strength input is the factor here)."""
+        direct = (feeding.node.bl_idname == "ShaderNodeEmission" and feeding.identifier == "Strength")
+        if not (self.allow_ies and direct) or node.inputs["Vector"].is_linked or self.profile is not None:
+            where = ("on this light type" if not self.allow_ies else
+                     "unless its Fac feeds the Emission's Strength directly (Vector unlinked, one profile)")
+            self._warn(node, f"is an IES profile, not rendered {where} (the light shines the same in every "
+                             "direction)")
+            return self._default(feeding, "float")
+        from lightcuts_core.ies import IESError, load_ies, parse_ies
+        try:
+            if node.mode == "INTERNAL":
+                if node.ies is None:
+                    raise IESError("no text block chosen")
+                profile = parse_ies(node.ies.as_string())
+            else:
+                import bpy
+                profile = load_ies(bpy.path.abspath(node.filepath))
+        except IESError as exc:
+            self.warnings.append(f"Light {self.name}: IES node '{node.name}': {exc}; the light shines "
+                                 "the same in every direction")
+            return self._default(feeding, "float")
+        self.profile = profile
+        return self.socket(node.inputs["Strength"], "float")
 
     def shader(self, sock):
         """RGB emission of the closure feeding a shader socket (zero if none)."""
@@ -139,16 +170,20 @@ class _Evaluator:
         return np.zeros(3)
 
 
-def light_node_factor(light, name):
-    """(factor (3,), warnings) for a light's node tree (ones when it has none)."""
+def light_node_factor(light, name, allow_ies=False):
+    """(factor (3,), warnings, profile) for a light's node tree (ones and no
+    profile when it has none). allow_ies: the light can carry an IES profile
+    (a point light of radius 0 or a spot); profile is then the
+    lightcuts_core.ies.IESProfile of an IES Texture whose Fac feeds the
+    Emission's Strength directly (its own Strength in the factor), else None."""
     tree = getattr(light, "node_tree", None)
     if not getattr(light, "use_nodes", False) or tree is None:
-        return _ONE.copy(), []
+        return _ONE.copy(), [], None
     out = _output(tree)
     if out is None:
-        return _ONE.copy(), [f"Light {name}: its node tree has no Light Output; the light's own colour is used"]
-    ev = _Evaluator(name)
+        return _ONE.copy(), [f"Light {name}: its node tree has no Light Output; the light's own colour is used"], None
+    ev = _Evaluator(name, allow_ies)
     factor = ev.shader(out.inputs["Surface"])
     if not np.all(np.isfinite(factor)):
-        return _ONE.copy(), ev.warnings + [f"Light {name}: its node tree gives a non-finite emission; ignored"]
-    return factor, ev.warnings
+        return _ONE.copy(), ev.warnings + [f"Light {name}: its node tree gives a non-finite emission; ignored"], None
+    return factor, ev.warnings, ev.profile

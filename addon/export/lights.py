@@ -24,7 +24,10 @@ Common to every type
   (a list of ``linking.LightKey``).
 - a node tree (``use_nodes``): its constant Emission Color x Strength
   multiplies the colour (light_nodes.py; Blackbody, RGB, Math, Mix
-  evaluated, anything else named in a warning).
+  evaluated, anything else named in a warning). An IES Texture whose Fac
+  feeds the Emission's Strength on a point light of radius 0 or a spot:
+  ``arrays["ies_omni"]`` (lightcuts_core.ies.IESLights: each light's
+  profile and rotation), the light's intensity x the profile's bound.
 
 Point (``omni_*``, cos_half = -2, i.e. no cone)
 - I = colour * P / (4 pi) W/sr                   measured ratio 0.99997
@@ -200,6 +203,7 @@ def export_lights(depsgraph, light_budget: int, seed: int):
             return None
     warnings: list[str] = []
     omni = []          # (position, intensity, axis, cos_half, blend, key)
+    ies_lights = []    # (omni index, rotation (3,3), IESProfile)
     areas = []         # dicts
     suns = []          # dicts
     for inst in depsgraph.object_instances:
@@ -218,7 +222,8 @@ def export_lights(depsgraph, light_budget: int, seed: int):
                             f"beyond +-{MAX_COORDINATE:.0e} m from the origin (float32 cannot render it); skipped")
             continue
         colour = light_colour(light)
-        factor, node_warnings = light_node_factor(light, name)    # the node tree's Emission
+        can_ies = light.type == "SPOT" or (light.type == "POINT" and not float(light.shadow_soft_size) > 0)
+        factor, node_warnings, profile = light_node_factor(light, name, can_ies)   # the node tree's Emission
         warnings.extend(node_warnings)
         colour = colour * factor
         power = light_power(light)
@@ -268,6 +273,11 @@ def export_lights(depsgraph, light_budget: int, seed: int):
                 omni.append((position, intensity, axis, cos_half, blend, key))
             else:
                 omni.append((position, intensity, np.array([0.0, 0.0, -1.0]), -2.0, 0.0, key))
+            if profile is not None:
+                # I = the uniform intensity x the profile's bound; shading applies Fac / bound
+                omni[-1] = (omni[-1][0], omni[-1][1] * profile.max_value()) + omni[-1][2:]
+                rot = matrix[:3, :3] / np.maximum(np.linalg.norm(matrix[:3, :3], axis=0), 1e-30)
+                ies_lights.append((len(omni) - 1, rot, profile))
         elif kind == "AREA":
             shape = light.shape
             if shape not in AREA_SHAPES:
@@ -345,6 +355,20 @@ def export_lights(depsgraph, light_budget: int, seed: int):
         arrays["omni_spot_axis"] = np.array([o[2] for o in omni], np.float32)
         arrays["omni_spot_cos_half"] = np.array([o[3] for o in omni], np.float32)
         arrays["omni_spot_blend"] = np.array([o[4] for o in omni], np.float32)
+    if ies_lights:
+        from lightcuts_core.ies import IESLights
+        profiles, seen = [], {}
+        index = np.full(len(omni), -1, np.int32)
+        rotations = np.tile(np.eye(3), (len(omni), 1, 1))
+        for i, rot, prof in ies_lights:
+            # lights sharing a profile (the same table) share one entry
+            content = (prof.h_angles.tobytes(), prof.v_angles.tobytes(), prof.intensity.tobytes())
+            if content not in seen:
+                seen[content] = len(profiles)
+                profiles.append(prof)
+            index[i] = seen[content]
+            rotations[i] = rot
+        arrays["ies_omni"] = IESLights(index, rotations.astype(np.float32), tuple(profiles))
     if areas:
         parts = [conversions.sphere_light_to_oriented(a["center"], a["radius"], a["radiance"], int(n),
                                                       _seed_for(seed, i))

@@ -17,7 +17,7 @@ from .unsupported import unsupported_settings
 
 LIGHT_GROUPS = {
     "omni": ("omni_position", "omni_intensity", "omni_spot_axis", "omni_spot_cos_half",
-             "omni_spot_blend"),
+             "omni_spot_blend", "ies_omni"),
     "oriented": ("oriented_position", "oriented_normal", "oriented_intensity"),
     "directional": ("directional_direction", "directional_irradiance"),
 }
@@ -41,6 +41,9 @@ def _light_arrays(arrays: dict | None, fields) -> dict:
     out = {}
     for name in fields:
         value = None if arrays is None else arrays.get(name)
+        if name == "ies_omni":       # (lightcuts_core.ies.IESLights or None)
+            out[name] = value
+            continue
         out[name] = _empty_field(name) if value is None else np.asarray(value, np.float32)
     return out
 

@@ -6,8 +6,9 @@ is an IES Texture (external file and internal text): the floor's radiance
 rho/pi x P/(4 pi) x Fac(R^T d) x cos / d^2 at each pixel centre against
 Cycles' pixels, mean relative error <= 2%. The same with the light's
 rotation ignored, or without the profile, is far off, so the test can
-fail. The renderer does not apply profiles yet: the export names the
-light and the node in a warning."""
+fail. And Lightcuts' render of the scenes (the point light and a spot
+light of cone 120 deg with the profile) against Cycles', mean relative
+error <= 2%, bias <= 1%."""
 
 import os
 import sys
@@ -53,7 +54,7 @@ def _stats(img, ref):
     return float(rel.mean()), float(np.percentile(rel, 95)), int(m.sum())
 
 
-@pytest.mark.parametrize("name", ies_scenes.NAMES)
+@pytest.mark.parametrize("name", ("external", "internal"))
 def test_ies_profile_meaning_matches_cycles(name):
     import mathutils
     rot = np.array(mathutils.Euler(ies_scenes.LIGHT_ROTATION, "XYZ").to_matrix())
@@ -67,7 +68,38 @@ def test_ies_profile_meaning_matches_cycles(name):
     assert unturned > 5 * MEAN_REL_ERR and uniform > 5 * MEAN_REL_ERR
 
 
-def test_the_export_names_the_ies_node(addon):
+@pytest.mark.parametrize("name", ies_scenes.NAMES)
+def test_lightcuts_renders_ies_lights_as_cycles(addon, name):
+    scene = ies_scenes.build(name)
+    scene.render.engine = "LIGHTCUTS"
+    scene.lightcuts.spp = 1
+    from blender_scenes import render_lightcuts
+    record = render_lightcuts(scene)
+    assert record["error"] is None, record["reports"]
+    assert not [m for level, m in record["reports"] if "IES" in m or "Profile" in m], record["reports"]
+    assert record["scene"].ies_omni is not None
+    stats = check_units.compare(record["result"].radiance.astype(np.float64), reference(name))
+    print(f"Lightcuts IES {name}: mean |rel err| {100 * stats['mean_rel_err']:.2f}%, bias "
+          f"{100 * stats['bias']:+.2f}%, p95 {100 * stats['p95_rel_err']:.2f}% over {stats['pixels']} px")
+    assert stats["mean_rel_err"] <= MEAN_REL_ERR, stats
+    # (+0.45% measured in every IES scene, the same as the core's profile alone
+    # against Cycles: not from the renderer; its source is not found yet)
+    assert abs(stats["bias"]) <= 0.01, stats
+
+
+def test_ies_elsewhere_is_named(addon):
     ies_scenes.build("external")
+    light = bpy.data.objects["PointIES"].data
+    tree = light.node_tree
+    em = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeEmission")
+    tex = tree.nodes["Profile"]
+    maths = tree.nodes.new("ShaderNodeMath")           # Fac through a Math node: not rendered
+    tree.links.new(tex.outputs["Fac"], maths.inputs[0])
+    tree.links.new(maths.outputs[0], em.inputs["Strength"])
     arrays, warnings = check_units.lights_mod.export_lights(bpy.context.evaluated_depsgraph_get(), 256, 0)
     assert any("PointIES" in w and "Profile" in w and "IES" in w for w in warnings), warnings
+    assert arrays.get("ies_omni") is None
+    tree.links.new(tex.outputs["Fac"], em.inputs["Strength"])
+    tex.filepath = "//no_such_profile.ies"                # a missing file: named, rendered uniform
+    arrays, warnings = check_units.lights_mod.export_lights(bpy.context.evaluated_depsgraph_get(), 256, 0)
+    assert any("PointIES" in w and "no_such_profile.ies" in w for w in warnings), warnings

@@ -122,3 +122,65 @@ def test_bad_profiles_are_refused_with_a_message(text, message):
 def test_missing_file_names_the_file(tmp_path):
     with pytest.raises(ies.IESError, match="nowhere.ies"):
         ies.load_ies(tmp_path / "nowhere.ies")
+
+
+# -- the profile in rendering: Scene.ies_omni ----------------------------------
+
+def _render(scene, **kw):
+    from lightcuts_core.render import Renderer, RenderSettings
+    renderer = Renderer(scene)
+    try:
+        return renderer.render(RenderSettings(processes=False, **kw))
+    finally:
+        renderer.close()
+
+
+def _ies_room():
+    """The point-light room with every second light given the test profile,
+    each turned differently, its intensity x the profile's bound."""
+    import dataclasses
+    from lightcuts_core import testscenes
+    scene = testscenes.room_with_point_lights(n_lights=60, width=40, height=30, seed=3)
+    n = scene.omni_position.shape[0]
+    rng = np.random.default_rng(5)
+    q = np.linalg.qr(rng.normal(size=(n, 3, 3)))[0]          # random rotations (det +-1: fine for a frame)
+    profile = np.where(np.arange(n) % 2 == 0, 0, -1).astype(np.int32)
+    p = ies.load_ies(SPOT)
+    intensity = scene.omni_intensity * np.where(profile >= 0, p.max_value(), 1.0)[:, None].astype(np.float32)
+    return dataclasses.replace(scene, omni_intensity=intensity,
+                               ies_omni=ies.IESLights(profile, q.astype(np.float32), (p,))).validate()
+
+
+def test_lightcuts_at_error_0_equals_the_reference_with_profiles():
+    scene = _ies_room()
+    ref = _render(scene, reference=True).radiance
+    import dataclasses
+    plain = _render(dataclasses.replace(scene, ies_omni=None), reference=True).radiance
+    assert np.abs(plain - ref).mean() > 0.05 * ref.mean()      # the profiles change the image
+    for kw in (dict(block_cuts=False, visibility_grid=False), dict(block_cuts=True, visibility_grid=False)):
+        img = _render(scene, error=0.0, max_cut=10 ** 7, **kw).radiance
+        np.testing.assert_allclose(img, ref, rtol=2e-4, atol=1e-6 * ref.max())
+
+
+def test_lightcuts_with_profiles_stays_within_its_error():
+    scene = _ies_room()
+    ref = _render(scene, reference=True).radiance
+    img = _render(scene, error=0.02, block_cuts=False, visibility_grid=False).radiance
+    y, yr = img @ [0.2126, 0.7152, 0.0722], ref @ [0.2126, 0.7152, 0.0722]
+    m = yr > 0.01 * yr.mean()
+    rel = np.abs(y[m] - yr[m]) / yr[m]
+    print(f"IES room at error 0.02: mean relative error {100 * rel.mean():.2f}%, max {100 * rel.max():.2f}%")
+    assert rel.mean() < 0.02
+
+
+def test_factor_is_the_profile_over_its_bound():
+    scene = _ies_room()
+    li = np.arange(scene.omni_position.shape[0])
+    wi = np.random.default_rng(2).normal(size=(li.size, 3))
+    wi /= np.linalg.norm(wi, axis=1, keepdims=True)
+    f = scene.ies_omni.factor(li, wi)
+    p = scene.ies_omni.profiles[0]
+    local = np.einsum("rji,rj->ri", scene.ies_omni.to_world.astype(np.float64), -wi)
+    want = np.where(li % 2 == 0, p.evaluate(local) / p.max_value(), 1.0)
+    np.testing.assert_allclose(f, want, rtol=1e-6)
+    assert f.max() <= 1.0

@@ -4,7 +4,9 @@ across, 48 x 48 px, pixel (i, j) centre at x = (i + 0.5) / 8 - 3,
 y = 3 - (j + 0.5) / 8), lit by one point light (100 W, radius 0, 2 m up,
 turned by Euler XYZ (0.4, 0.2, 0.7) rad) whose Emission Strength is an
 IES Texture's Fac, from tests/data/ies/asymmetric_spot.ies ("external")
-or the same text in a Blender text block ("internal")."""
+or the same text in a Blender text block ("internal"); "spot": the same
+with a spot light instead (cone 120 deg, blend 0.15, the file's profile).
+"""
 
 from __future__ import annotations
 
@@ -18,7 +20,7 @@ sys.path.insert(0, os.path.join(HERE, "..", "addon"))
 
 import matched_scenes  # noqa: E402
 
-NAMES = ("external", "internal")
+NAMES = ("external", "internal", "spot")
 SIZE = 48
 ORTHO = 6.0
 IES_FILE = os.path.join(HERE, "ies", "asymmetric_spot.ies")
@@ -26,6 +28,8 @@ LIGHT_LOCATION = (0.3, -0.2, 2.0)
 LIGHT_ROTATION = (0.4, 0.2, 0.7)
 POWER = 100.0
 ALBEDO = 0.8
+SPOT_SIZE = 2.0943951023931953   # 120 deg
+SPOT_BLEND = 0.15
 
 
 def pixel_points():
@@ -53,7 +57,11 @@ def build(name: str = "external"):
     cam_ob.location = (0.0, 0.0, 10.0)
     scene.collection.objects.link(cam_ob)
     scene.camera = cam_ob
-    ob = matched_scenes._light(scene, "PointIES", "POINT", LIGHT_LOCATION, POWER, shadow_soft_size=0.0)
+    if name == "spot":
+        ob = matched_scenes._light(scene, "SpotIES", "SPOT", LIGHT_LOCATION, POWER, shadow_soft_size=0.0,
+                                   spot_size=SPOT_SIZE, spot_blend=SPOT_BLEND)
+    else:
+        ob = matched_scenes._light(scene, "PointIES", "POINT", LIGHT_LOCATION, POWER, shadow_soft_size=0.0)
     ob.rotation_euler = LIGHT_ROTATION
     light = ob.data
     light.use_nodes = True
@@ -61,7 +69,7 @@ def build(name: str = "external"):
     em = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeEmission")
     tex = tree.nodes.new("ShaderNodeTexIES")
     tex.name = "Profile"
-    if name == "external":
+    if name != "internal":
         tex.mode = "EXTERNAL"
         tex.filepath = IES_FILE
     else:
