@@ -67,7 +67,12 @@ class FullVisibility:
         spot_free = np.zeros(forest.rep.shape[0], bool)
         if forest.omni_tree is not None:
             k = forest.omni_tree.node_rep.shape[0]
-            spot_free[:k] = node_spot_free(forest.omni_tree, scene.omni_spot_cos_half)
+            cos_half = scene.omni_spot_cos_half
+            ies_lights = getattr(scene, "ies_omni", None)
+            if ies_lights is not None:
+                # an IES light's factor can be 0 anywhere, as a spot's: no lower bound
+                cos_half = np.where(ies_lights.profile >= 0, np.float32(1.0), cos_half)
+            spot_free[:k] = node_spot_free(forest.omni_tree, cos_half)
         self.spot_free = spot_free
         self.group_pixels = int(group_pixels)
         self.point_fallback = bool(point_fallback)

@@ -157,7 +157,8 @@ def test_lightcuts_at_error_0_equals_the_reference_with_profiles():
     import dataclasses
     plain = _render(dataclasses.replace(scene, ies_omni=None), reference=True).radiance
     assert np.abs(plain - ref).mean() > 0.05 * ref.mean()      # the profiles change the image
-    for kw in (dict(block_cuts=False, visibility_grid=False), dict(block_cuts=True, visibility_grid=False)):
+    for kw in (dict(block_cuts=False, visibility_grid=False), dict(block_cuts=True, visibility_grid=False),
+               dict(block_cuts=False, visibility_grid=False, lower_bounds=True)):
         img = _render(scene, error=0.0, max_cut=10 ** 7, **kw).radiance
         np.testing.assert_allclose(img, ref, rtol=2e-4, atol=1e-6 * ref.max())
 
@@ -184,3 +185,22 @@ def test_factor_is_the_profile_over_its_bound():
     want = np.where(li % 2 == 0, p.evaluate(local) / p.max_value(), 1.0)
     np.testing.assert_allclose(f, want, rtol=1e-6)
     assert f.max() <= 1.0
+
+
+def test_ies_lights_get_no_lower_bound():
+    """Lower bounds (De Bodt & Dutre 2008) treat an IES light as a spot: its
+    profile can be 0 in any direction, so no node holding one is spot-free."""
+    from lightcuts_core.fullvisibility import FullVisibility
+    from lightcuts_core.lightforest import LightForest
+    import dataclasses
+    scene = _ies_room()
+    forest = LightForest.build(scene, seed=0)
+    tree = forest.omni_tree
+    leaf = tree.node_light >= 0
+    with_ies = FullVisibility(scene, forest, 1e-4).spot_free[:tree.node_rep.shape[0]]
+    without = FullVisibility(dataclasses.replace(scene, ies_omni=None), forest, 1e-4).spot_free[
+        :tree.node_rep.shape[0]]
+    has_profile = scene.ies_omni.profile[tree.node_light[leaf]] >= 0
+    assert not with_ies[leaf][has_profile].any()
+    assert without[leaf][has_profile].all()
+    np.testing.assert_array_equal(with_ies[leaf][~has_profile], without[leaf][~has_profile])
