@@ -534,58 +534,112 @@ def ggx_mg(t: np.ndarray, n: np.ndarray, wo: np.ndarray, wx, wy, wz, cos_i, a2=N
 
 
 def bump_table(points: "ShadingPoints") -> np.ndarray:
-    """(P,8) float32 per point: [smooth normal ns (3), alpha^2, cos_sn =
-    ns.n, 0, 0, 0] for bump_shadowing (cached on the batch); alpha^2 =
-    clamp(tan^2(angle(ns, n)) / 8, 0, 1), 0 where the point is not mapped."""
+    """(P,4) float32 per point: [s ns (3), alpha^2] for bump_shadowing
+    (cached on the batch), ns the smooth normal, s = sign(ns.n) (+1 at 0),
+    alpha^2 = clamp(tan^2(angle(ns, n)) / 8, 0, 1); [n, 0] where the point
+    is not mapped or alpha^2 rounds to 0: the term is 1 there (bump_rows
+    skips those points)."""
     cached = getattr(points, "_bump_t", None)
     if cached is not None and cached.shape[0] == points.normal.shape[0]:
         return cached
     n = points.normal.shape[0]
-    t = np.zeros((n, 8), np.float32)
+    t = np.zeros((n, 4), np.float32)
     ns = points.smooth_normal
-    t[:, 0:3] = ns
     cos_sn = _dot(ns, points.normal)
-    t[:, 4] = cos_sn
+    # valid = (ns.wi)(ns.n) >= 0 is (s ns).wi >= 0 with s = sign(ns.n)
+    t[:, 0:3] = np.where((cos_sn < 0)[:, None], -ns, ns)
     cos_d2 = np.maximum(cos_sn * cos_sn, np.float32(1e-12))
     # alpha^2 = clamp(0.125 (1 / cos_d^2 - 1), 0, 1)
     t[:, 3] = np.clip(np.float32(0.125) * (1 / cos_d2 - 1), 0, 1)
-    t[~points.mapped, 3] = 0
+    # Rows [n, 0] where alpha^2 = 0 (not mapped, or the tilt rounds to 0):
+    # there cos_si is n.wi exactly as eval_mg forms cos_i, so the term is 1
+    # wherever M*G > 0, computed or skipped (bump_rows) alike.
+    flat = ~points.mapped | (t[:, 3] == 0)
+    t[flat, 0:3] = points.normal[flat]
+    t[flat, 3] = 0
     points._bump_t = t
     return t
+
+
+def bump_rows(points: "ShadingPoints", point_idx):
+    """The pairs whose point is bump- or normal-mapped (alpha^2 > 0 in
+    bump_table): (sel, rows) with sel (S,) indices into the R pairs of
+    point_idx (R,) (None or a slice: those points themselves; sel None:
+    every pair) and
+    rows (S,4) their bump_table rows; (None, None) when no pair is."""
+    t = bump_table(points)
+    bumped = getattr(points, "_bumped", None)
+    if bumped is None or bumped.shape[0] != t.shape[0]:
+        points._bumped = bumped = t[:, 3] > 0
+        points._bumped_share = float(bumped.mean()) if bumped.size else 0.0
+    if points._bumped_share == 0:
+        return None, None
+    if points._bumped_share >= 0.5:  # (mostly mapped: every pair, no per-pair test)
+        if point_idx is None or isinstance(point_idx, slice):
+            return None, t[slice(None) if point_idx is None else point_idx]
+        return None, np.take(t, point_idx, axis=0)
+    if point_idx is None or isinstance(point_idx, slice):
+        sl = slice(None) if point_idx is None else point_idx
+        pb, t = bumped[sl], t[sl]
+        point_idx = None
+    else:
+        pb = np.take(bumped, point_idx)
+    sel = np.flatnonzero(pb)
+    if sel.size == 0:
+        return None, None
+    if 2 * sel.size >= pb.size:  # (mostly mapped: every pair, the others' term is 1 anyway)
+        return None, (t if point_idx is None else np.take(t, point_idx, axis=0))
+    return sel, np.take(t, sel if point_idx is None else np.take(point_idx, sel), axis=0)
 
 
 def bump_shadowing(rows: np.ndarray, wx: np.ndarray, wy: np.ndarray, wz: np.ndarray):
     """Cycles' bump shadowing term (Conty Estevez, Lecocq & Stein 2019, "A
     microfacet-based shadowing function to solve the bump terminator
-    problem") for R pairs: ``rows`` (R,8) their points' bump_table rows,
+    problem") for R pairs: ``rows`` (R,4) their points' bump_table rows,
     (wx, wy, wz) the unit directions to the lights. Returns (g (R,) for the
     diffuse lobe, valid (R,) for the glossy one), in [0, 1]:
 
         valid = (ns.wi)(ns.n) >= 0   (where n.wi > 0; elsewhere M = 0 anyway)
         g = valid / (1 + (sqrt(1 + alpha^2 tan^2(angle(ns, wi))) - 1) / 2)   (GGX's G1)
+          = valid * 2 / (1 + sqrt(1 + alpha^2 (1 / cos_si^2 - 1)))
 
-    1 for points that are not mapped (alpha^2 = 0, ns = n)."""
-    cos_si = rows[:, 0] * wx
+    (cos_si^2 clamped to 1e-12: g -> 0 at grazing light.) 1 where M*G > 0
+    for the rows [n, 0] of points with alpha^2 = 0 (bump_table)."""
+    cos_si = rows[:, 0] * wx  # cos_si = (s ns).wi
     cos_si += rows[:, 1] * wy
     cos_si += rows[:, 2] * wz
-    valid = ((cos_si * rows[:, 4]) >= 0).astype(np.float32)
-    c2 = np.maximum(cos_si * cos_si, np.float32(1e-12))
-    tan2 = 1 / c2 - 1
-    g = 1 / (1 + np.float32(0.5) * (np.sqrt(1 + rows[:, 3] * tan2) - 1))
-    g[np.abs(cos_si) < 1e-6] = 0
+    valid = (cos_si >= 0).astype(np.float32)
+    c2 = np.multiply(cos_si, cos_si)
+    np.maximum(c2, np.float32(1e-12), out=c2)
+    a2 = rows[:, 3]
+    # 1 + alpha^2 tan^2 = 1 + alpha^2 / c2 - alpha^2
+    g = np.divide(a2, c2, out=c2)
+    g -= a2
+    g += 1
+    np.sqrt(g, out=g)
+    g += 1
+    np.divide(np.float32(2), g, out=g)  # g = 2 / (1 + sqrt(...)) <= 1
     g *= valid
     return g, valid
 
 
 def _bump_terms(points: ShadingPoints, point_idx, wi):
-    """(g (R,), valid (R,)) of bump_shadowing for the R pairs; (None, None)
-    when no point is mapped."""
+    """(g (R,), valid (R,)) of bump_shadowing for the R pairs (1 for the
+    pairs whose point is not mapped); (None, None) when no pair's is."""
     mapped = points.mapped
     if mapped is None or not mapped.any():
         return None, None
-    rows = take(bump_table(points), point_idx)
-    return bump_shadowing(rows, np.ascontiguousarray(wi[:, 0]), np.ascontiguousarray(wi[:, 1]),
-                          np.ascontiguousarray(wi[:, 2]))
+    sel, rows = bump_rows(points, point_idx)
+    if rows is None:
+        return None, None
+    if sel is None:
+        return bump_shadowing(rows, np.ascontiguousarray(wi[:, 0]), np.ascontiguousarray(wi[:, 1]),
+                              np.ascontiguousarray(wi[:, 2]))
+    g_s, v_s = bump_shadowing(rows, wi[sel, 0], wi[sel, 1], wi[sel, 2])
+    r = wi.shape[0]
+    g, valid = np.ones(r, np.float32), np.ones(r, np.float32)
+    g[sel], valid[sel] = g_s, v_s
+    return g, valid
 
 
 def smoothstep01(t: np.ndarray) -> np.ndarray:
@@ -841,10 +895,20 @@ def _eval_mg_block(points, point_idx, fl, light_idx, mg, wi, dist):
     dp = diff_t if point_idx is None else np.take(diff_t, point_idx, axis=0)
     gb = valid = None
     if points.smooth_normal is not None and points.mapped.any():
-        bt = bump_table(points)
-        rows = bt[sl] if point_idx is None else np.take(bt, point_idx, axis=0)
-        gb, valid = bump_shadowing(rows, wx, wy, wz)
-        dp = dp * gb[:, None]  # the diffuse lobe weighted by the bump shadowing term
+        # Only the pairs whose point is mapped (bump_rows); the others' term is 1.
+        sel, rows = bump_rows(points, sl if point_idx is None else point_idx)
+        if rows is not None:
+            if sel is None:
+                gb, valid = bump_shadowing(rows, wx, wy, wz)
+                dp = dp * gb[:, None]  # the diffuse lobe weighted by the bump shadowing term
+            else:
+                gs, vs = bump_shadowing(rows, np.take(wx, sel), np.take(wy, sel), np.take(wz, sel))
+                gb = np.ones(wx.shape[0], np.float32)
+                valid = np.ones(wx.shape[0], np.float32)
+                gb[sel], valid[sel] = gs, vs
+                if point_idx is None:
+                    dp = dp.copy()  # (a view of the cached table)
+                dp[sel] *= gs[:, None]
     for c in range(3):
         np.multiply(dp[:, c], cos_i, out=mg[:, c])
     if glossy_t is not None:

@@ -211,3 +211,80 @@ def test_powf_and_onb():
     np.testing.assert_allclose(frame @ frame.transpose(0, 2, 1),
                                np.broadcast_to(np.eye(3), frame.shape), atol=1e-6)
     np.testing.assert_allclose(np.linalg.det(frame), 1, atol=1e-5)
+
+
+def _bump_reference(ns, n, wi):
+    """Cycles' bump shadowing term written out (Conty Estevez et al. 2019):
+    valid = (ns.wi)(ns.n) >= 0; g = valid / (1 + (sqrt(1 + alpha^2 tan^2(ns, wi)) - 1) / 2),
+    alpha^2 = clamp(tan^2(ns, n) / 8, 0, 1), in float64."""
+    ns, n, wi = (np.asarray(a, np.float64) for a in (ns, n, wi))
+    cos_sn = np.sum(ns * n, axis=1)
+    cos_si = np.sum(ns * wi, axis=1)
+    a2 = np.clip(0.125 * (1 / cos_sn ** 2 - 1), 0, 1)
+    tan2 = 1 / cos_si ** 2 - 1
+    valid = (cos_si * cos_sn >= 0).astype(float)
+    return valid / (1 + (np.sqrt(1 + a2 * tan2) - 1) / 2), valid
+
+
+def _bumped_points(p, rng, mapped_fraction):
+    """p points on z = 0 with the geometric/shading normal +z, a fraction
+    of them normal-mapped (smooth normal tilted up to 40 degrees; a few
+    flipped below the surface)."""
+    pos = np.c_[rng.uniform(-1, 1, (p, 2)), np.zeros(p)].astype(np.float32)
+    n = np.tile(np.float32([0, 0, 1]), (p, 1))
+    tilt = np.radians(rng.uniform(0, 40, p))
+    phi = rng.uniform(0, 2 * np.pi, p)
+    ns = np.c_[np.sin(tilt) * np.cos(phi), np.sin(tilt) * np.sin(phi), np.cos(tilt)]
+    ns[: p // 10] *= -1
+    ns = np.where((rng.uniform(size=p) < mapped_fraction)[:, None], ns, n).astype(np.float32)
+    pts = ShadingPoints(pos, n, n.copy(), n.copy(), np.full((p, 3), RHO, np.float32),
+                        np.zeros((p, 3), np.float32), np.ones(p, np.float32), smooth_normal=ns)
+    return pts, ns, n
+
+
+def test_bump_shadowing_matches_the_written_out_term():
+    from lightcuts_core.shading import bump_shadowing, bump_table
+    rng = np.random.default_rng(3)
+    pts, ns, n = _bumped_points(2000, rng, 1.0)
+    wi = rng.normal(size=(2000, 3))
+    wi[:, 2] = np.abs(wi[:, 2])
+    wi = (wi / np.linalg.norm(wi, axis=1, keepdims=True)).astype(np.float32)
+    g, valid = bump_shadowing(bump_table(pts), wi[:, 0].copy(), wi[:, 1].copy(), wi[:, 2].copy())
+    g_ref, valid_ref = _bump_reference(ns, n, wi)
+    ok = np.abs(np.sum(ns * wi, axis=1)) > 1e-3  # (away from grazing light)
+    assert (valid[ok] == valid_ref[ok]).all()
+    np.testing.assert_allclose(g[ok], g_ref[ok], rtol=1e-5, atol=1e-6)
+    assert ((g >= 0) & (g <= 1)).all() and valid.min() == 0 and g.min() < 0.9
+
+
+@pytest.mark.parametrize("mapped_fraction", [0.0, 0.3, 1.0])
+def test_eval_mg_bump_term_only_where_mapped(mapped_fraction):
+    """eval_mg over a batch with some points normal-mapped: each pair's M*G
+    equals M*G of its point alone (the selection of mapped pairs is exact),
+    and M*G of an unmapped point is the plain diffuse term."""
+    rng = np.random.default_rng(5)
+    pts, ns, n = _bumped_points(400, rng, mapped_fraction)
+    lights = omni_lights((0.3, -0.2, 1.5))
+    lights["omni_position"] = rng.uniform(-2, 2, (50, 3)).astype(np.float32)
+    lights["omni_position"][:, 2] = np.abs(lights["omni_position"][:, 2]) + 0.1
+    for k in ("omni_intensity", "omni_spot_axis", "omni_spot_cos_half", "omni_spot_blend"):
+        lights[k] = np.repeat(lights[k], 50, axis=0)
+    point_idx = rng.integers(0, 400, 5000)
+    light_idx = rng.integers(0, 50, 5000)
+    mg = eval_mg("omni", pts, point_idx, lights, light_idx)[0]
+    for i in np.unique(point_idx)[:40]:
+        one = ShadingPoints(*(a[i:i + 1] for a in (pts.position, pts.normal, pts.geo_normal, pts.wo, pts.diffuse,
+                                                     pts.specular, pts.exponent)), smooth_normal=ns[i:i + 1])
+        k = np.flatnonzero(point_idx == i)
+        mg_one = eval_mg("omni", one, np.zeros(k.size, np.intp), lights, light_idx[k])[0]
+        np.testing.assert_array_equal(mg[k], mg_one)
+    plain = ~pts.mapped[point_idx]
+    d = lights["omni_position"][light_idx] - pts.position[point_idx]
+    r = np.linalg.norm(d, axis=1)
+    expect = RHO / np.pi * np.maximum(d[:, 2] / r, 0) / r ** 2
+    np.testing.assert_allclose(mg[plain, 0], expect[plain], rtol=1e-5, atol=1e-7)
+    if mapped_fraction:
+        wi = d / r[:, None]
+        g_ref, _ = _bump_reference(ns[point_idx], n[point_idx], wi)
+        m = ~plain & (np.abs(np.sum(ns[point_idx] * wi, axis=1)) > 1e-3)
+        np.testing.assert_allclose(mg[m, 0], (expect * g_ref)[m], rtol=2e-5, atol=1e-7)
