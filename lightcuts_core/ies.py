@@ -37,7 +37,8 @@ kernel/svm/ies.h, read for their semantics):
   light's -Z, where a spot light points) and horizontal angle
   h = atan2(d_x, d_y) + pi.
 - Interpolation: Catmull-Rom cubic, first along v within each of the four
-  horizontal columns around h, then along h (wrapping around the circle;
+  horizontal columns around h, then along h (wrapping around the circle,
+  as Cycles 5.0.1 does: before the first column the last, 360 deg, one;
   at v's first row the row beyond is mirrored), clamped at 0; 0 for v at or
   beyond the last vertical angle. Directions above a profile that starts at
   90 deg (v < 90 deg) get 0 here (Cycles extrapolates its cubic there).
@@ -109,8 +110,12 @@ class IESProfile:
         # vertical neighbours: at the first row mirror (row 1), at the end repeat the last
         va = np.where(vi == 0, 1, vi - 1)
         vd = np.minimum(vi + 2, nv - 1)
-        # horizontal neighbours wrap around the circle (the 2 pi column repeats the 0 one)
-        ha = np.where(hi == 0, nh - 2, hi - 1)
+        # horizontal neighbours wrap around the circle (the 2 pi column repeats
+        # the 0 one). Before the first cell Cycles 5.0.1 takes the 2 pi column
+        # (= the first, so the cubic starts flat; measured against its pixels:
+        # 0.005% mean error, 0.30% with the 3 pi / 2 column instead); after
+        # the last cell the pi / 2 one.
+        ha = np.where(hi == 0, nh - 1, hi - 1)
         hd = np.where(hi + 2 == nh, 1, hi + 2)
         table = self.intensity
         cols = [_cubic(table[hc, va], table[hc, vi], table[hc, vi + 1], table[hc, vd], vf)

@@ -8,7 +8,7 @@ Cycles' pixels, mean relative error <= 2%. The same with the light's
 rotation ignored, or without the profile, is far off, so the test can
 fail. And Lightcuts' render of the scenes (the point light and a spot
 light of cone 120 deg with the profile) against Cycles', mean relative
-error <= 2%, bias <= 1%."""
+error <= 2%, bias <= 0.5%."""
 
 import os
 import sys
@@ -62,7 +62,7 @@ def test_ies_profile_meaning_matches_cycles(name):
     mean, p95, n = _stats(floor_radiance(rot), ref)
     unturned, _, _ = _stats(floor_radiance(np.eye(3)), ref)
     uniform, _, _ = _stats(floor_radiance(None), ref)
-    print(f"IES {name}: mean |rel err| {100 * mean:.2f}%, p95 {100 * p95:.2f}% over {n} px; rotation "
+    print(f"IES {name}: mean |rel err| {100 * mean:.3f}%, p95 {100 * p95:.3f}% over {n} px; rotation "
           f"ignored {100 * unturned:.1f}%, no profile {100 * uniform:.1f}%")
     assert mean <= MEAN_REL_ERR
     assert unturned > 5 * MEAN_REL_ERR and uniform > 5 * MEAN_REL_ERR
@@ -79,12 +79,10 @@ def test_lightcuts_renders_ies_lights_as_cycles(addon, name):
     assert not [m for level, m in record["reports"] if "IES" in m or "Profile" in m], record["reports"]
     assert record["scene"].ies_omni is not None
     stats = check_units.compare(record["result"].radiance.astype(np.float64), reference(name))
-    print(f"Lightcuts IES {name}: mean |rel err| {100 * stats['mean_rel_err']:.2f}%, bias "
-          f"{100 * stats['bias']:+.2f}%, p95 {100 * stats['p95_rel_err']:.2f}% over {stats['pixels']} px")
+    print(f"Lightcuts IES {name}: mean |rel err| {100 * stats['mean_rel_err']:.3f}%, bias "
+          f"{100 * stats['bias']:+.3f}%, p95 {100 * stats['p95_rel_err']:.3f}% over {stats['pixels']} px")
     assert stats["mean_rel_err"] <= MEAN_REL_ERR, stats
-    # (+0.45% measured in every IES scene, the same as the core's profile alone
-    # against Cycles: not from the renderer; its source is not found yet)
-    assert abs(stats["bias"]) <= 0.01, stats
+    assert abs(stats["bias"]) <= 0.005, stats
 
 
 def test_ies_elsewhere_is_named(addon):
