@@ -204,3 +204,18 @@ def test_ies_lights_get_no_lower_bound():
     assert not with_ies[leaf][has_profile].any()
     assert without[leaf][has_profile].all()
     np.testing.assert_array_equal(with_ies[leaf][~has_profile], without[leaf][~has_profile])
+
+
+def test_worker_processes_render_the_profiles():
+    """The scene's profiles reach the worker processes (pickled with the
+    scene): the same image as in threads."""
+    from lightcuts_core.render import Renderer, RenderSettings
+    scene = _ies_room()
+    renderer = Renderer(scene)
+    try:
+        kw = dict(error=0.02, block_cuts=False, visibility_grid=False, threads=2, tile_size=16)
+        threads = renderer.render(RenderSettings(processes=False, **kw)).radiance
+        procs = renderer.render(RenderSettings(processes=True, **kw)).radiance
+    finally:
+        renderer.close()
+    np.testing.assert_allclose(procs, threads, rtol=1e-6, atol=1e-7)
