@@ -2,6 +2,7 @@
 (slow, RNA-based) reference of what Blender itself reports for them."""
 
 import math
+import os
 
 import bpy
 import numpy as np
@@ -133,3 +134,29 @@ def render_lightcuts(scene=None, expect_error=False):
     if expect_error:
         return engine.LAST_RENDER, None
     return engine.LAST_RENDER
+
+
+DATA = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "data"))
+
+
+def cycles_reference(filename, script):
+    """(H, W, 3) float64 RGB of the Cycles reference tests/data/<filename>,
+    made by tests/data/<script>; the test fails (naming the script) when
+    the file is missing."""
+    import OpenImageIO as oiio
+    import pytest
+    path = os.path.join(DATA, filename)
+    if not os.path.exists(path):
+        pytest.fail(f"{path} is missing: run tests/data/{script}")
+    return np.asarray(oiio.ImageBuf(path).get_pixels(oiio.FLOAT), np.float64)[..., :3]
+
+
+def render_with_lightcuts(scene, spp=1):
+    """The scene through the Lightcuts engine at spp samples per pixel (the
+    matched tests' pixel centres at 1); its LAST_RENDER record, asserted
+    to be without error."""
+    scene.render.engine = "LIGHTCUTS"
+    scene.lightcuts.spp = spp
+    record = render_lightcuts(scene)
+    assert record["error"] is None, record["reports"]
+    return record

@@ -24,6 +24,7 @@ DATA = os.path.join(HERE, "..", "data")
 sys.path.insert(0, DATA)
 
 import check_units  # noqa: E402
+from blender_scenes import cycles_reference, render_with_lightcuts  # noqa: E402
 import ies_scenes  # noqa: E402
 from lightcuts_core.ies import load_ies  # noqa: E402
 
@@ -31,10 +32,7 @@ MEAN_REL_ERR = 0.02
 
 
 def reference(name):
-    path = os.path.join(DATA, f"cycles_ies_{name}.exr")
-    if not os.path.exists(path):
-        pytest.fail(f"{path} is missing: run tests/data/make_ies_refs.py")
-    return np.asarray(oiio.ImageBuf(path).get_pixels(oiio.FLOAT), np.float64)[..., :3]
+    return cycles_reference(f"cycles_ies_{name}.exr", "make_ies_refs.py")
 
 
 def floor_radiance(rotation):

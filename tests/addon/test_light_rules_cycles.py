@@ -22,6 +22,7 @@ DATA = os.path.join(HERE, "..", "data")
 sys.path.insert(0, DATA)
 
 import check_units  # noqa: E402
+from blender_scenes import cycles_reference, render_with_lightcuts  # noqa: E402
 import light_rule_scenes  # noqa: E402
 
 MEAN_REL_ERR = 0.02
@@ -29,19 +30,11 @@ BIAS = 0.005
 
 
 def reference(name):
-    path = os.path.join(DATA, f"cycles_rules_{name}.exr")
-    if not os.path.exists(path):
-        pytest.fail(f"{path} is missing: run tests/data/make_light_rule_refs.py")
-    return np.asarray(oiio.ImageBuf(path).get_pixels(oiio.FLOAT), np.float64)[..., :3]
+    return cycles_reference(f"cycles_rules_{name}.exr", "make_light_rule_refs.py")
 
 
 def render(scene):
-    scene.render.engine = "LIGHTCUTS"
-    scene.lightcuts.spp = 1
-    from blender_scenes import render_lightcuts
-    record = render_lightcuts(scene)
-    assert record["error"] is None, record["reports"]
-    return record
+    return render_with_lightcuts(scene)
 
 
 @pytest.mark.parametrize("name", ["visibility", "linking", "lobes", "lobes_glossy"])

@@ -19,6 +19,7 @@ DATA = os.path.join(HERE, "..", "data")
 sys.path.insert(0, DATA)
 
 import check_units  # noqa: E402
+from blender_scenes import cycles_reference, render_with_lightcuts  # noqa: E402
 import sphere_scenes  # noqa: E402
 
 MEAN_REL_ERR = 0.02
@@ -26,10 +27,7 @@ BIAS = 0.005
 
 
 def _reference(name):
-    path = os.path.join(DATA, f"cycles_{name}.exr")
-    if not os.path.exists(path):
-        pytest.fail(f"{path} is missing: run tests/data/make_sphere_refs.py")
-    return np.asarray(oiio.ImageBuf(path).get_pixels(oiio.FLOAT), np.float64)[..., :3]
+    return cycles_reference(f"cycles_{name}.exr", "make_sphere_refs.py")
 
 
 def test_sphere_light_matches_cycles(addon):
