@@ -336,8 +336,18 @@ def _replace(path, name, array):
 
 
 def _flip(path):
+    """16 bytes flipped in the middle of the stored data of the largest
+    member (the triangles): a fixed offset in the file fell on a member's
+    local zip header once the scene gained fields (which zipfile does not
+    read: the scene loaded intact, rightly)."""
+    import zipfile
+    with zipfile.ZipFile(path) as z:
+        info = max(z.infolist(), key=lambda i: i.compress_size)
     raw = bytearray(open(path, "rb").read())
-    for k in range(len(raw) // 3, len(raw) // 3 + 16):
+    name_len = int.from_bytes(raw[info.header_offset + 26:info.header_offset + 28], "little")
+    extra_len = int.from_bytes(raw[info.header_offset + 28:info.header_offset + 30], "little")
+    start = info.header_offset + 30 + name_len + extra_len + info.compress_size // 2 - 8
+    for k in range(start, start + 16):
         raw[k] ^= 0xFF
     open(path, "wb").write(bytes(raw))
 
