@@ -70,19 +70,28 @@ def payload_checksum(arrays: dict) -> str:
 
 
 def save_npz(path: str, **arrays) -> None:
-    """Write a compressed ``.npz`` atomically (temporary file in the same
-    folder, then ``os.replace``) with the payload's checksum, creating the
-    folder if needed. Raises OSError (a read-only folder, a full disk)."""
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
+    """Write a compressed ``.npz`` atomically (write_npz_atomic) with the
+    payload's checksum, creating the folder if needed. Raises OSError (a
+    read-only folder, a full disk)."""
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     arrays = {k: np.asarray(v) for k, v in arrays.items()}
     arrays[CHECKSUM] = np.asarray(payload_checksum(arrays))
+    write_npz_atomic(path, arrays)
+
+
+def write_npz_atomic(path, arrays: dict) -> None:
+    """np.savez_compressed of ``arrays`` into a temporary file in the target's
+    folder, synced, then renamed onto ``path`` (os.replace): a failed or
+    interrupted write leaves the previous file intact and no partial one.
+    Raises OSError."""
+    folder = os.path.dirname(os.path.abspath(path))
     fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".npz", dir=folder)
     try:
         with os.fdopen(fd, "wb") as f:
             np.savez_compressed(f, **arrays)
             f.flush()
             os.fsync(f.fileno())
+        os.chmod(tmp, 0o666 & ~current_umask())    # (mkstemp's file is 0600)
         os.replace(tmp, path)
     except BaseException:
         try:
@@ -90,6 +99,13 @@ def save_npz(path: str, **arrays) -> None:
         except OSError:
             pass
         raise
+
+
+def current_umask() -> int:
+    """The process's umask (read by setting and restoring it)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
 
 
 class DamagedEntry(Exception):

@@ -115,9 +115,8 @@ def atomic_path(path: str | os.PathLike):
 
 
 def _umask() -> int:
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
+    from .cache import current_umask
+    return current_umask()
 
 
 def verify_image(path: str, width: int | None, height: int | None, nchannels: int | None = None,

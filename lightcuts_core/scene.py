@@ -691,7 +691,8 @@ def save_scene(path: str | os.PathLike, scene: Scene) -> None:
         data["texture_srgb"] = np.asarray([bool(t.srgb) for t in scene.textures])
     data["format"] = np.asarray(SCENE_FORMAT)
     data["version"] = np.asarray(SCENE_VERSION)
-    np.savez_compressed(path, **data)
+    from .cache import write_npz_atomic
+    write_npz_atomic(os.fspath(path), data)   # (temporary file, renamed into place)
 
 
 # deflate expands at most ~1032:1: a member whose header claims more bytes

@@ -445,3 +445,23 @@ def test_address_space_limit_is_a_clear_error_not_a_crash(tmp_path):
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 3, (proc.returncode, proc.stdout, proc.stderr)
     assert "address space" in proc.stdout and "ulimit -v" in proc.stdout
+
+
+def test_failed_scene_save_keeps_the_previous_file(scene_file, monkeypatch):
+    """save_scene writes a temporary file and renames it into place: a write
+    that fails half-way leaves the previous scene file loadable and no
+    temporary file behind (it wrote in place before)."""
+    from lightcuts_core.scene import load_scene, save_scene
+    before = open(scene_file, "rb").read()
+
+    def half_written(f, **arrays):
+        f.write(b"PK\x03\x04 partial")
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(np, "savez_compressed", half_written)
+    with pytest.raises(OSError):
+        save_scene(scene_file, testscenes.tiny_scene(32, 24))
+    monkeypatch.undo()
+    assert open(scene_file, "rb").read() == before
+    assert load_scene(scene_file).width == 24
+    assert _leftovers(os.path.dirname(scene_file)) == []
