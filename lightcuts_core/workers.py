@@ -19,7 +19,10 @@ bounds' shaft BVH, and the refiner the render chose, refiners.py; the
 worker builds its own Embree BVH), then a TileTask per tile: a tile's
 shading points in, its CutResult out, as pickles over the worker's
 stdin and stdout; at the end the workers drop the set-up (an idle worker
-holds no scene). A reader thread per
+holds no scene). The set-up is pickled once per render, its large arrays
+in one block of shared memory (shared_arrays.py: every worker maps the
+same pages read-only instead of holding a copy; SHARE_MEMORY False, or a
+block that cannot be made, pickles them by value). A reader thread per
 worker waits on its stdout, so the render loop waits on one queue for the
 next finished tile and checks cancel in between.
 
@@ -64,6 +67,7 @@ TILES_PER_WORKER = 2    # in flight per worker: one running, one waiting in its 
 WORKER_BASE_BYTES = 150 << 20
 BVH_BYTES_PER_TRIANGLE = 160  # (measured: 133 for 1M triangles, the process's RSS after a Tracer)
 MEMORY_SHARE = 0.5  # the workers may take at most this share of the available memory
+SHARE_MEMORY = True  # the set-up's large arrays in shared memory (False: a copy per worker, by value)
 
 
 class WorkerError(RuntimeError):
@@ -121,13 +125,16 @@ class TileTask:
     xy: np.ndarray
 
 
-def check_memory(size: int, setup: WorkerSetup) -> None:
-    """WorkerError when `size` workers, each with its copy of `setup` and a
-    BVH of its triangles, would take more than MEMORY_SHARE of the
-    available memory (threads share one copy)."""
+def check_memory(size: int, setup: WorkerSetup, shared: bool | None = None) -> None:
+    """WorkerError when `size` workers, each with a BVH of the triangles and
+    either one shared copy of `setup` between them (shared, default
+    SHARE_MEMORY) or a copy each, would take more than MEMORY_SHARE of the
+    available memory (threads share the parent's copy)."""
+    shared = SHARE_MEMORY if shared is None else shared
     copy = setup.nbytes()
     n_triangles = setup.scene.tri_vertices.shape[0]
-    need = size * (WORKER_BASE_BYTES + copy + BVH_BYTES_PER_TRIANGLE * n_triangles)
+    need = (size * (WORKER_BASE_BYTES + BVH_BYTES_PER_TRIANGLE * n_triangles)
+            + copy * (1 if shared else size))
     free = available_memory()
     if free is not None and need > MEMORY_SHARE * free:
         raise WorkerError(f"{size} worker processes would need about {need / 2**30:.1f} GiB for their copies "
@@ -139,6 +146,59 @@ def shade_tile(setup: WorkerSetup, tracer, task: TileTask):
     (refiners.py). The same function runs in the render's threads, in the
     worker processes and on a cluster's workers."""
     return setup.refiner.shade(task.points, task.xy, setup, tracer)
+
+
+def pickle_setup(setup: WorkerSetup, shared: bool | None = None):
+    """(message, SharedPickle or None): the set-up message for every worker,
+    pickled once, its large arrays in a shared block when `shared` (default
+    SHARE_MEMORY) and the block can be made, else by value. The caller
+    closes the SharedPickle after the render. WorkerError when the set-up
+    cannot be pickled."""
+    from . import shared_arrays
+    shared = SHARE_MEMORY if shared is None else shared
+    try:
+        if shared:
+            try:
+                packed = shared_arrays.SharedPickle(setup)
+                return ("setup", packed.payload), packed
+            except OSError:   # no room in /dev/shm, no shared memory: a copy per worker
+                pass
+        return ("setup", pickle.dumps(setup, protocol=pickle.HIGHEST_PROTOCOL)), None
+    except (pickle.PicklingError, TypeError, AttributeError) as exc:
+        raise WorkerError(f"the setup cannot be sent to a worker process: {exc}") from exc
+
+
+def setup_array_bytes(setup: WorkerSetup) -> tuple:
+    """(bytes in shared memory, bytes private) of the arrays the set-up's
+    parts hold (their fields, and the arrays in their dicts, lists and
+    nested records, each array counted once): in a worker, the views of the
+    shared block against private copies (shared_arrays.shared_bytes)."""
+    from .shared_arrays import shared_bytes
+    seen: set = set()
+    totals = [0, 0]
+
+    def walk(obj, depth):
+        if id(obj) in seen or depth > 4:
+            return
+        seen.add(id(obj))
+        if isinstance(obj, np.ndarray):
+            s = shared_bytes(obj)
+            totals[0] += s
+            totals[1] += int(obj.nbytes) - s
+        elif isinstance(obj, dict):
+            for v in obj.values():
+                walk(v, depth + 1)
+        elif isinstance(obj, (list, tuple)):
+            for v in obj:
+                walk(v, depth + 1)
+        elif hasattr(obj, "__dict__") and not isinstance(obj, type):
+            for v in vars(obj).values():
+                walk(v, depth + 1)
+
+    for part in (setup.scene, setup.forest, setup.visibility, setup.full_visibility):
+        if part is not None:
+            walk(part, 0)
+    return totals[0], totals[1]
 
 
 def worker_command() -> list:
@@ -264,6 +324,31 @@ class WorkerPool:
             w.close(timeout)
         self.workers = []
 
+    def probe(self, setup: WorkerSetup) -> list:
+        """Send `setup` to every worker and ask each what it holds: per
+        worker (pid, bytes of the set-up's arrays in shared memory, bytes
+        private; setup_array_bytes), after it built its BVH; then the
+        workers drop it. For tests and benchmarks (no tile is refined)."""
+        with self._busy:
+            message, packed = pickle_setup(setup)
+            try:
+                for w in self.workers:
+                    w.send(message)
+                    w.send(("probe",))
+                replies = {}
+                deadline = time.monotonic() + START_TIMEOUT
+                while len(replies) < len(self.workers):
+                    index, reply = self._next(deadline - time.monotonic())
+                    if reply[0] != "probe":
+                        raise WorkerError(f"worker process {index} answered {reply[0]!r} to a probe")
+                    replies[index] = reply[1:]
+                for w in self.workers:
+                    w.send(("drop",))
+                return [replies[i] for i in range(len(self.workers))]
+            finally:
+                if packed is not None:
+                    packed.close()
+
     def run(self, setup, tasks, n_tiles: int, on_done, should_stop) -> list:
         """Refine tiles 0..n_tiles-1 in the workers, in order of submission.
 
@@ -284,9 +369,14 @@ class WorkerPool:
         next_tile = 0
         done = set()
         stopped, stop_time = False, 0.0
+        packed = None
         try:
+            # (pickled once; its large arrays in one shared block, which every
+            # worker maps: no copy per worker)
+            message, packed = pickle_setup(setup)
             for w in self.workers:
-                w.send(("setup", setup))
+                w.send(message)
+            del message
             while True:
                 if not stopped:
                     # (the last tiles one per worker: a tile waiting behind a
@@ -340,6 +430,9 @@ class WorkerPool:
             # the next render. Stop them now; the next render starts new ones.
             _discard(self, timeout=0)
             raise
+        finally:
+            if packed is not None:   # (the workers keep their mappings until they drop the set-up)
+                packed.close()
         return [i for i in range(next_tile, n_tiles)]
 
 
@@ -386,10 +479,13 @@ atexit.register(close_shared_pool)
 
 def _serve(inp, out) -> None:
     """Answer the parent's messages until it says exit or closes the pipe:
-    ("setup", WorkerSetup), ("tile", i, TileTask)
+    ("setup", WorkerSetup or its pickle: pickle_setup), ("tile", i, TileTask)
     -> ("done", i, CutResult, cpu s, Embree cpu s, rays) or
-    ("error", i, traceback text), ("drop",): forget the set-up."""
+    ("error", i, traceback text), ("probe",) -> ("probe", pid, shared
+    bytes, private bytes) of the set-up held (setup_array_bytes),
+    ("drop",): forget the set-up (and unmap its shared block)."""
     from .raytrace import Tracer
+    from . import shared_arrays
 
     def reply(message):
         pickle.dump(message, out, protocol=pickle.HIGHEST_PROTOCOL)
@@ -411,27 +507,47 @@ def _serve(inp, out) -> None:
                 earlier[1] += state[0].rays_traced
                 state[0].close()
                 state = None
+                shared_arrays.release()   # (nothing views the block any more)
             if message[0] == "setup":
-                setup = message[1]
-                state = (Tracer(setup.scene.tri_vertices, threads=1), setup)
+                state = _load_setup(message[1], Tracer)
+            message = None
             continue
-        _, i, task = message
-        try:
-            if state is None:
-                raise RuntimeError("a tile before any set-up")
-            tracer, setup = state
-            full_visibility = setup.full_visibility
-            if full_visibility is not None:
-                shafts0 = (full_visibility.shafts_tested, full_visibility.shafts_empty)
-            result = shade_tile(setup, tracer, task)
-            if full_visibility is not None:  # (this tile's shafts, not the copy's running counts)
-                result.stats.shafts_tested = full_visibility.shafts_tested - shafts0[0]
-                result.stats.shafts_empty = full_visibility.shafts_empty - shafts0[1]
-        except Exception:
-            reply(("error", i, traceback.format_exc()))
+        if message[0] == "probe":
+            shared, private = setup_array_bytes(state[1]) if state is not None else (0, 0)
+            reply(("probe", os.getpid(), shared, private))
             continue
-        reply(("done", i, result, time.process_time(), earlier[0] + tracer.cpu_seconds,
-               earlier[1] + tracer.rays_traced))
+        reply(_tile_reply(state, message[1], message[2], earlier))
+        message = None
+
+
+def _load_setup(setup, tracer_type) -> tuple:
+    """(Tracer, WorkerSetup) of a set-up message's payload (its pickle, or
+    the WorkerSetup itself)."""
+    from . import shared_arrays
+    if isinstance(setup, bytes):
+        setup = shared_arrays.loads(setup)
+    return tracer_type(setup.scene.tri_vertices, threads=1), setup
+
+
+def _tile_reply(state, i: int, task: TileTask, earlier) -> tuple:
+    """The reply to tile i: ("done", i, CutResult, cpu s, Embree cpu s,
+    rays) or ("error", i, traceback text). (A function of its own: no
+    local keeps the set-up alive after a drop.)"""
+    try:
+        if state is None:
+            raise RuntimeError("a tile before any set-up")
+        tracer, setup = state
+        full_visibility = setup.full_visibility
+        if full_visibility is not None:
+            shafts0 = (full_visibility.shafts_tested, full_visibility.shafts_empty)
+        result = shade_tile(setup, tracer, task)
+        if full_visibility is not None:  # (this tile's shafts, not the copy's running counts)
+            result.stats.shafts_tested = full_visibility.shafts_tested - shafts0[0]
+            result.stats.shafts_empty = full_visibility.shafts_empty - shafts0[1]
+    except Exception:
+        return ("error", i, traceback.format_exc())
+    return ("done", i, result, time.process_time(), earlier[0] + tracer.cpu_seconds,
+            earlier[1] + tracer.rays_traced)
 
 
 def main() -> None:
