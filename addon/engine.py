@@ -46,6 +46,13 @@ def core_render(scene, settings, progress=None, cancel=None, **kwargs):
     return render(scene, settings, progress=progress, cancel=cancel, **kwargs)
 
 
+def core_render_motion(motion, settings, progress=None, cancel=None, **kwargs):
+    """lightcuts_core.motion.render_motion (motion blur: the scene at the
+    shutter times, export/motion.py), a seam as core_render."""
+    from lightcuts_core.motion import render_motion
+    return render_motion(motion, settings, progress=progress, cancel=cancel, **kwargs)
+
+
 # Material and light previews (the preview sphere and the icons: Blender's
 # preview scene, a few objects under area lights and a world, at 128 x 128
 # or the panel's size): a light budget for the area lights and suns and one
@@ -101,6 +108,7 @@ def make_settings(props):
     return RenderSettings(**limits,
         error=float(props.error), max_cut=int(props.max_cut), spp=int(props.spp),
         lens_samples=int(getattr(props, "lens_samples", 16)),
+        motion_steps=int(getattr(props, "motion_steps", 16)),
         error_floor=float(props.error_floor),
         tile_size=int(props.tile_size), threads=int(props.threads) or None,
         processes=bool(props.use_processes),
@@ -177,10 +185,22 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
 
 
         self.update_stats("", "Lightcuts | exporting scene")
+        motion = None
         try:
-            # (previews render through Blender's camera override)
-            exported = export_scene(depsgraph, _PreviewProps(props) if self.is_preview else props,
-                                    camera_object=self.camera_override)
+            from .export.motion import export_motion, motion_blur_enabled
+            if not self.is_preview and motion_blur_enabled(scene, depsgraph.view_layer):
+                # the scene at the shutter times (export/motion.py), the main
+                # export at the shutter's centre
+                exported_motion = export_motion(
+                    depsgraph, props, self.frame_set,
+                    lambda dg, p, cam: export_scene(dg, p, camera_object=cam), camera_object=self.camera_override)
+                exported, motion = exported_motion.main, exported_motion.motion
+                export_warnings = exported_motion.warnings
+            else:
+                # (previews render through Blender's camera override)
+                exported = export_scene(depsgraph, _PreviewProps(props) if self.is_preview else props,
+                                        camera_object=self.camera_override)
+                export_warnings = exported.warnings
         except ExportError as exc:
             for message in getattr(exc, "warnings", ()):
                 self._report('WARNING', message)
@@ -188,10 +208,11 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
         except Exception as exc:  # never a traceback in the user's face
             traceback.print_exc()
             return self._fail(f"Scene export failed: {type(exc).__name__}: {exc}")
-        for message in exported.warnings:
+        for message in export_warnings:
             self._report('WARNING', message)
         lc_scene = exported.scene
         LAST_RENDER["scene"] = lc_scene
+        LAST_RENDER["motion"] = motion
         LAST_RENDER["export_stats"] = exported.stats
         t_export = time.perf_counter() - t_start
         if self.cancel_requested():
@@ -233,8 +254,12 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
                 # ray, cut or shadow ray outside it).
                 from lightcuts_core.camera import region_pixels
                 region["pixels"] = region_pixels(*self._border)
-            result = core_render(lc_scene, settings, progress=progress, cancel=self.cancel_requested,
-                                 **region)
+            if motion is not None:
+                result = core_render_motion(motion, settings, progress=progress, cancel=self.cancel_requested,
+                                            **region)
+            else:
+                result = core_render(lc_scene, settings, progress=progress, cancel=self.cancel_requested,
+                                     **region)
         except Exception as exc:
             traceback.print_exc()
             return self._fail(f"Render failed: {type(exc).__name__}: {exc}")

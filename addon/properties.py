@@ -64,6 +64,12 @@ class LightcutsRenderSettings(bpy.types.PropertyGroup):
         description="With the camera's Depth of Field on: lens (aperture) samples traced for each "
                     "camera sample, each shaded with its own lightcut",
         **_core("lens_samples", soft_max=1024))
+    motion_steps: IntProperty(
+        name="Motion Steps",
+        description="With Motion Blur on: the shutter times at which the scene is exported and every "
+                    "camera sample shaded (each its own geometry and lightcut); more steps, smoother "
+                    "blur of fast motion, each step costs a full render",
+        **_core("motion_steps", soft_max=128))
     seed: IntProperty(
         name="Seed",
         description="Seed of the light conversions and pixel samples",

@@ -107,6 +107,43 @@ class LIGHTCUTS_RENDER_PT_indirect(LightcutsPanel, bpy.types.Panel):
         col.prop(settings, "vpl_clamp")
 
 
+class LIGHTCUTS_RENDER_PT_motion_blur(LightcutsPanel, bpy.types.Panel):
+    """Render > Motion Blur (Blender's settings, as Cycles' panel shows
+    them) and the Lightcuts Motion Steps (export/motion.py)."""
+    bl_idname = "LIGHTCUTS_RENDER_PT_motion_blur"
+    bl_label = "Motion Blur"
+    bl_context = "render"
+    bl_options = {'DEFAULT_CLOSED'}
+
+    def draw_header(self, context):
+        self.layout.prop(context.scene.render, "use_motion_blur", text="")
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        rd = context.scene.render
+        col = layout.column()
+        col.active = rd.use_motion_blur
+        col.prop(rd, "motion_blur_position", text="Position")
+        col.prop(rd, "motion_blur_shutter")
+        col.prop(context.scene.lightcuts, "motion_steps")
+
+
+class LIGHTCUTS_RENDER_PT_motion_blur_curve(LightcutsPanel, bpy.types.Panel):
+    bl_idname = "LIGHTCUTS_RENDER_PT_motion_blur_curve"
+    bl_label = "Shutter Curve"
+    bl_context = "render"
+    bl_parent_id = "LIGHTCUTS_RENDER_PT_motion_blur"
+    bl_options = {'DEFAULT_CLOSED'}
+
+    def draw(self, context):
+        rd = context.scene.render
+        layout = self.layout
+        layout.active = rd.use_motion_blur
+        layout.template_curve_mapping(rd, "motion_blur_shutter_curve")
+
+
 class LIGHTCUTS_VIEWLAYER_PT_passes(LightcutsPanel, bpy.types.Panel):
     bl_idname = "LIGHTCUTS_VIEWLAYER_PT_passes"
     bl_label = "Lightcuts Passes"
@@ -130,7 +167,7 @@ class LIGHTCUTS_VIEWLAYER_PT_passes(LightcutsPanel, bpy.types.Panel):
 
 
 classes = (LIGHTCUTS_RENDER_PT_settings, LIGHTCUTS_RENDER_PT_viewport, LIGHTCUTS_RENDER_PT_indirect,
-           LIGHTCUTS_VIEWLAYER_PT_passes)
+           LIGHTCUTS_RENDER_PT_motion_blur, LIGHTCUTS_RENDER_PT_motion_blur_curve, LIGHTCUTS_VIEWLAYER_PT_passes)
 
 
 # Built-in panels that apply to this engine. Those drawn for

@@ -421,3 +421,66 @@ def _panorama_lens_rays(scene, rot, o, d, lens):
     nd = np.where(none[:, None], 0.0, nd / np.maximum(length, 1e-300))  # D = normalize(Pfocus - P)
     p[none] = o[none]
     return np.ascontiguousarray(p, np.float32), np.ascontiguousarray(nd, np.float32)
+
+
+# -- motion blur: the shutter's time samples (as Cycles' camera.cpp) ------------
+
+MOTION_POSITIONS = ("START", "CENTER", "END")
+
+
+def shutter_times(steps: int, shutter: float, position: str = "CENTER", curve=None) -> np.ndarray:
+    """The frame offsets (K,) float64 (frames after the frame being
+    rendered) of the K = ``steps`` shutter times at which a motion-blurred
+    scene is evaluated; each stands for an equal share 1/K of the exposure.
+
+    As Cycles 5.0.1: the shutter is open ``shutter`` frames (Blender's
+    motion_blur_shutter), starting at the frame (position START), centred on
+    it (CENTER) or ending at it (END): frame offset = delta + (2 tau - 1)
+    shutter / 2 with delta = +shutter/2, 0, -shutter/2 (blender/sync.cpp,
+    sync_motion), tau in [0, 1] the shutter time. Cycles draws tau through
+    the inverted CDF of the shutter curve (camera.cpp, shutter_table:
+    util_cdf_inverted of the curve over [0, 1]); here tau_k = CDF^-1((k +
+    1/2) / K), the midpoints of K equal shares of the exposure.
+    curve: the shutter curve's values (M,) at M >= 2 evenly spaced tau in
+    [0, 1] (Blender's motion_blur_shutter_curve), None = flat (Blender's
+    default). Raises ValueError on bad input."""
+    steps = int(steps)
+    if steps < 1:
+        raise ValueError(f"motion steps must be >= 1, got {steps}")
+    shutter = float(shutter)
+    if not math.isfinite(shutter) or shutter < 0:
+        raise ValueError(f"shutter must be a finite number of frames >= 0, got {shutter}")
+    if position not in MOTION_POSITIONS:
+        raise ValueError(f"motion blur position: unknown {position!r} (expected one of {MOTION_POSITIONS})")
+    u = (np.arange(steps, dtype=np.float64) + 0.5) / steps
+    if curve is None:
+        tau = u
+    else:
+        c = np.asarray(curve, np.float64).reshape(-1)
+        if c.size < 2 or not np.all(np.isfinite(c)) or np.any(c < 0) or not np.any(c > 0):
+            raise ValueError("the shutter curve needs >= 2 finite values >= 0, not all 0")
+        x = np.linspace(0.0, 1.0, c.size)
+        # CDF(x) = int_0^x c / int_0^1 c (trapezoids over the piecewise-linear curve)
+        cdf = np.concatenate([[0.0], np.cumsum(0.5 * (c[1:] + c[:-1]) * np.diff(x))])
+        cdf /= cdf[-1]
+        tau = _invert_piecewise_quadratic_cdf(x, c, cdf, u)
+    delta = {"START": 0.5 * shutter, "CENTER": 0.0, "END": -0.5 * shutter}[position]
+    return delta + (2.0 * tau - 1.0) * (0.5 * shutter)       # offset = delta + (2 tau - 1) s / 2
+
+
+def _invert_piecewise_quadratic_cdf(x, c, cdf, u):
+    """tau with CDF(tau) = u (u (K,) in (0, 1)) for the CDF of the
+    piecewise-linear density c (M,) at x (M,): within a segment the CDF is
+    quadratic, F(t) = F0 + (c0 t + (c1 - c0) t^2 / (2 h)) / total."""
+    total = np.sum(0.5 * (c[1:] + c[:-1]) * np.diff(x))
+    i = np.clip(np.searchsorted(cdf, u, side="right") - 1, 0, x.size - 2)
+    h = x[i + 1] - x[i]
+    c0, c1 = c[i], c[i + 1]
+    r = (u - cdf[i]) * total                 # area to cover inside the segment
+    a = 0.5 * (c1 - c0) / h                  # a t^2 + c0 t - r = 0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        quad = (-c0 + np.sqrt(np.maximum(c0 * c0 + 4 * a * r, 0.0))) / (2 * a)
+        lin = r / c0
+    t = np.where(np.abs(a) > 1e-12, quad, lin)
+    t = np.where(np.isfinite(t), t, 0.0)
+    return np.clip(x[i] + np.clip(t, 0.0, h), 0.0, 1.0)

@@ -110,6 +110,10 @@ class RenderSettings:
     # Depth of field (scene.camera_aperture_radius > 0): lens samples traced
     # for each of the spp pixel samples (camera.camera_samples).
     lens_samples: int = _setting(16, 1)
+    # Motion blur (motion.py): the shutter times at which the scene is
+    # exported and each pixel sample shaded (camera.shutter_times); read by
+    # the add-on's export, a still has one.
+    motion_steps: int = _setting(16, 1, 1024)
     # Specular paths (specular.py): camera rays continue through mirrors,
     # glass and alpha up to Cycles' bounce limits (Light Paths; Cycles'
     # defaults; the add-on passes the scene's).

@@ -40,6 +40,8 @@ class RenderStats:
     Indirect light: indirect (VPLs on), vpls (count), vpl_clamp (metres),
     vpl_clamped_energy (fraction of the VPLs' light the clamp removes),
     indirect_bounces.
+    Motion blur: motion_steps (the shutter times rendered, motion.py; 0:
+    a still; the counts above are then summed over the steps).
     Time: times (PhaseTimes, seconds per phase, the renderer's set-up phases
     included), time_total (seconds, the render and its set-ups)."""
 
@@ -81,6 +83,7 @@ class RenderStats:
     vpl_clamp: float = 0.0
     vpl_clamped_energy: float = 0.0
     indirect_bounces: int = 0
+    motion_steps: int = 0
     times: PhaseTimes = dataclasses.field(default_factory=PhaseTimes)
     time_total: float = 0.0
 

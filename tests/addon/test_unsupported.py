@@ -83,9 +83,18 @@ def _set_view_layer_light_groups(scene):
     return ("light group passes", "Fill", "direct light only")
 
 
-def _set_motion_blur(scene):
+def _set_rolling_shutter(scene):
     scene.render.use_motion_blur = True
-    return ("Motion blur",)
+    scene.cycles.rolling_shutter_type = "TOP"
+    return ("Rolling Shutter",)
+
+
+def _set_deform_blur_off(scene):
+    scene.render.use_motion_blur = True
+    box = bpy.data.objects["Box"]
+    box.cycles.use_deform_motion = False
+    box.modifiers.new("Bend", "SIMPLE_DEFORM")
+    return ("Box", "Deformation Blur")
 
 
 def _set_dof_ratio(scene):
@@ -160,7 +169,8 @@ def _set_shadow_catcher_pass(scene):
 KINDS = {f.__name__[5:]: f for f in (
     _set_catcher, _set_linking_indirect, _set_volume_visibility,
     _set_light_transmission_visibility, _set_glossy_visibility, _set_light_diffuse_visibility, _set_light_seen,
-    _set_diffuse_visibility_indirect, _set_object_light_group, _set_view_layer_light_groups, _set_motion_blur,
+    _set_diffuse_visibility_indirect, _set_object_light_group, _set_view_layer_light_groups, _set_rolling_shutter,
+    _set_deform_blur_off,
     _set_dof_ratio, _set_collection_indirect_only, _set_volume_material, _set_world_volume,
     _set_displacement, _set_hair, _set_volume_object, _set_pass_vector, _set_shadow_catcher_pass)}
 
@@ -209,8 +219,11 @@ def test_render_still_runs_with_warnings_in_the_report(empty_scene):
     empty_scene.render.resolution_x, empty_scene.render.resolution_y = 16, 12
     bpy.data.objects["Box"].is_shadow_catcher = True
     empty_scene.render.use_motion_blur = True
+    empty_scene.cycles.rolling_shutter_type = "TOP"
+    empty_scene.lightcuts.motion_steps = 2
     record = render_lightcuts(empty_scene)
     assert record["error"] is None
     messages = [m for level, m in record["reports"] if level == 'WARNING']
     assert any("Box" in m and "Shadow Catcher" in m for m in messages), messages
-    assert any("Motion blur" in m for m in messages), messages
+    assert any("Rolling Shutter" in m for m in messages), messages
+    assert record["stats"].motion_steps == 2

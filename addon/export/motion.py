@@ -1,0 +1,205 @@
+"""Motion blur: the depsgraph exported at the shutter times (a
+``lightcuts_core.motion.MotionScene``), as Cycles 5.0.1 syncs its motion
+steps (intern/cycles/blender/sync.cpp, sync_motion).
+
+- On when Render Properties > Motion Blur is on and the view layer's
+  Motion Blur (View Layer > Filter) too, for F12 renders (Cycles has none in
+  the viewport or previews either).
+- The shutter: ``motion_blur_shutter`` frames starting at, centred on or
+  ending at the frame (``motion_blur_position``), its times drawn through
+  the Shutter Curve (lightcuts_core.camera.shutter_times); the number of
+  times is the Lightcuts setting Motion Steps.
+- The scene at the shutter's centre (frame + delta: Cycles' "center" sync,
+  frame + shutter/2 for START, - shutter/2 for END) is the main export:
+  what does not move with time in Cycles comes from it, in every step:
+  * lights (lamp objects) and the world: Cycles 5.0.1 syncs them only at
+    the centre (measured: a light moving 3 m during the shutter renders as
+    the still at the centre time, difference 0); a light that moves gets a
+    warning naming it. Emissive meshes move with their geometry;
+  * objects whose Object Properties > Visibility > Motion Blur is off, and
+    the camera when its own Motion Blur is off (Cycles: no motion steps);
+  * the warnings, materials, passes' metadata.
+- Every other object, its deformation (Deformation Blur on, Cycles'
+  default) and the camera are exported at each shutter time
+  (``scene.frame_set(frame, subframe)`` through the render engine). Cycles
+  interpolates 2^(motion_steps-1)*2+1 positions per object; Lightcuts
+  evaluates the animation at each of its shutter times instead (the same
+  image for motion linear over the shutter).
+
+Not honoured (unsupported.py names each): Deformation Blur off on a
+deformed object (its deformation is blurred too), the Rolling Shutter.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from lightcuts_core.camera import shutter_times
+from lightcuts_core.motion import MotionScene, nearest_step
+from lightcuts_core.scene import CAMERA_FIELDS
+
+SHUTTER_CURVE_SAMPLES = 256
+
+# Light fields held at the shutter's centre (lamps and the world); the
+# oriented lights are the lamps' first, then the emissive triangles' (which move).
+_HELD_FIELDS = ("omni_position", "omni_intensity", "omni_spot_axis", "omni_spot_cos_half", "omni_spot_blend",
+                "ies_omni", "directional_direction", "directional_irradiance", "directional_solid_angle",
+                "area_center", "area_u", "area_v", "area_normal", "area_radiance", "area_disk",
+                "area_visibility", "light_set_omni", "light_set_directional", "world_color")
+_ORIENTED_FIELDS = ("oriented_position", "oriented_normal", "oriented_intensity", "light_set_oriented")
+
+
+def motion_blur_enabled(scene, view_layer) -> bool:
+    """Render > Motion Blur and the view layer's Motion Blur both on (Cycles:
+    view_layer.use_motion_blur = b_view_layer.use_motion_blur() &&
+    b_render.use_motion_blur())."""
+    return bool(scene.render.use_motion_blur) and bool(getattr(view_layer, "use_motion_blur", True))
+
+
+def shutter_curve(render) -> np.ndarray | None:
+    """The Shutter Curve's values (SHUTTER_CURVE_SAMPLES,) over the shutter
+    time [0, 1], None when flat (Blender's default)."""
+    mapping = getattr(render, "motion_blur_shutter_curve", None)
+    if mapping is None:
+        return None
+    mapping.initialize()
+    curve = mapping.curves[0]
+    values = np.array([mapping.evaluate(curve, float(x)) for x in np.linspace(0.0, 1.0, SHUTTER_CURVE_SAMPLES)])
+    values = np.maximum(values, 0.0)
+    if np.allclose(values, values[0]) and values[0] > 0:
+        return None
+    return values
+
+
+def shutter_offsets(scene, steps: int) -> tuple[np.ndarray, float]:
+    """(the shutter times' frame offsets (K,), the centre's offset delta)."""
+    r = scene.render
+    shutter = float(r.motion_blur_shutter)
+    position = str(r.motion_blur_position)
+    delta = {"START": 0.5 * shutter, "CENTER": 0.0, "END": -0.5 * shutter}.get(position, 0.0)
+    return shutter_times(steps, shutter, position, shutter_curve(r)), delta
+
+
+@dataclasses.dataclass
+class MotionExport:
+    """motion: the MotionScene; main: the ExportResult at the shutter's
+    centre; warnings: the main export's and the motion blur's."""
+
+    motion: MotionScene
+    main: object
+    warnings: list
+
+
+def _split_time(t: float) -> tuple[int, float]:
+    frame = math.floor(t)
+    return int(frame), float(t - frame)
+
+
+def _light_matrices(depsgraph) -> dict:
+    out = {}
+    for inst in depsgraph.object_instances:
+        ob = inst.object
+        if ob.type == 'LIGHT':
+            out.setdefault(ob.name, np.array(inst.matrix_world, np.float64))
+    return out
+
+
+def _held_objects(depsgraph) -> set:
+    """Names of the objects whose Motion Blur (Object > Visibility) is off."""
+    held = set()
+    for ob in depsgraph.objects:
+        original = getattr(ob, "original", None) or ob
+        cycles = getattr(original, "cycles", None)
+        if cycles is not None and not getattr(cycles, "use_motion_blur", True):
+            held.add(original.name)
+    return held
+
+
+def _camera_motion(scene, camera_object) -> bool:
+    cam = camera_object or scene.camera
+    if cam is None:
+        return True
+    cycles = getattr(getattr(cam, "original", None) or cam, "cycles", None)
+    return bool(getattr(cycles, "use_motion_blur", True)) if cycles is not None else True
+
+
+def _step_scene(step, main, step_stats, main_stats, held_objects, camera_moves):
+    """The step's Scene with what Cycles holds at the shutter's centre taken
+    from the main export (module docstring). Returns (scene, problem or None)."""
+    fields = {name: getattr(main, name) for name in _HELD_FIELDS}
+    n_emit_main, n_emit_step = int(main_stats.get("emitters", 0)), int(step_stats.get("emitters", 0))
+    lamps = main.oriented_position.shape[0] - n_emit_main
+    for name in _ORIENTED_FIELDS:
+        a, b = getattr(main, name), getattr(step, name)
+        if a is None or b is None:
+            fields[name] = a if b is None else None
+            continue
+        fields[name] = np.ascontiguousarray(np.concatenate([a[:lamps], b[b.shape[0] - n_emit_step:]]))
+    for name in ("light_set_flags", "light_set_group", "light_set_receivers", "light_set_blockers"):
+        a, b = getattr(main, name), getattr(step, name)
+        if (a is None) != (b is None) or (a is not None and not np.array_equal(a, b)):
+            return step, "the light sets differ at the shutter times"
+    if not camera_moves:
+        fields.update({name: getattr(main, name) for name in CAMERA_FIELDS})
+    problem = None
+    if held_objects:
+        verts, normals = step.tri_vertices.copy(), step.tri_normals.copy()
+        for name in sorted(held_objects):
+            if name not in main.object_names or name not in step.object_names:
+                continue
+            rows_main = np.flatnonzero(main.tri_object == main.object_names.index(name))
+            rows_step = np.flatnonzero(step.tri_object == step.object_names.index(name))
+            if rows_main.size != rows_step.size:
+                problem = f"Object '{name}': Motion Blur off, but its triangles change during the shutter; blurred"
+                continue
+            verts[rows_step] = main.tri_vertices[rows_main]
+            normals[rows_step] = main.tri_normals[rows_main]
+        fields.update(tri_vertices=verts, tri_normals=normals)
+    return dataclasses.replace(step, **fields), problem
+
+
+def export_motion(depsgraph, props, frame_set, export, camera_object=None, steps: int | None = None) -> MotionExport:
+    """Export ``depsgraph`` at the shutter's centre and at ``steps`` shutter
+    times (default props.motion_steps). frame_set(frame, subframe):
+    re-evaluates the depsgraph (RenderEngine.frame_set); export(depsgraph,
+    props, camera_object) -> ExportResult (export.scene.export_scene). The
+    frame is restored afterwards. Raises ExportError as export does."""
+    scene = depsgraph.scene
+    steps = int(steps if steps is not None else getattr(props, "motion_steps", 16))
+    offsets, delta = shutter_offsets(scene, steps)
+    frame0, sub0 = int(scene.frame_current), float(scene.frame_subframe)
+    t0 = frame0 + sub0
+    warnings: list[str] = []
+    held = _held_objects(depsgraph)
+    camera_moves = _camera_motion(scene, camera_object)
+    try:
+        if delta != 0.0:
+            frame_set(*_split_time(t0 + delta))
+        main = export(depsgraph, props, camera_object)
+        warnings += main.warnings
+        lights_centre = _light_matrices(depsgraph)
+        moved_lights = set()
+        scenes = []
+        for offset in offsets:
+            frame_set(*_split_time(t0 + float(offset)))
+            step = export(depsgraph, props, camera_object)
+            for message in step.warnings:
+                if message not in warnings:
+                    warnings.append(message)
+            for name, m in _light_matrices(depsgraph).items():
+                if name in lights_centre and not np.allclose(m, lights_centre[name], rtol=0, atol=1e-6):
+                    moved_lights.add(name)
+            lc, problem = _step_scene(step.scene, main.scene, step.stats, main.stats, held, camera_moves)
+            if problem and problem not in warnings:
+                warnings.append(problem)
+            scenes.append(lc.validate())
+    finally:
+        frame_set(frame0, sub0)
+    for name in sorted(moved_lights):
+        warnings.append(f"Light '{name}': it moves during the shutter; rendered where it is at the shutter's "
+                        "centre, as Cycles renders lights (not motion blurred)")
+    times = np.asarray(offsets, np.float64)
+    return MotionExport(MotionScene(scenes, times, nearest_step(times - delta)), main, warnings)

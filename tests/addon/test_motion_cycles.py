@@ -1,0 +1,128 @@
+"""Motion blur against Cycles 5.0.1 (tests/data/make_motion_refs.py): the
+matched point-light scene with a moving box (and a spinning one whose
+Motion Blur is off) and with a moving, turning camera
+(tests/data/motion_scenes.py), rendered by the Lightcuts engine with one
+pixel-centre sample x MOTION_STEPS shutter times: the mean relative
+luminance error over the lit pixels is <= 3%, and over the pixels the
+motion blurs (where Cycles' blurred image differs from the still at the
+shutter's centre by > 5%); the still differs from Cycles by far more there
+(the test can fail). Plus the export: shutter times as Cycles places them,
+the frame restored, lights held at the shutter's centre with a warning
+naming a moving one, and the settings not honoured named."""
+
+import os
+import sys
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+pytest.importorskip("OpenImageIO")
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+DATA = os.path.join(HERE, "..", "data")
+sys.path.insert(0, DATA)
+
+import motion_scenes  # noqa: E402
+from blender_scenes import cycles_reference, render_with_lightcuts  # noqa: E402
+
+MOTION_STEPS = 32
+MEAN_REL_ERR = 0.03
+LUM = np.array([0.2126, 0.7152, 0.0722])
+
+
+def _render(kind, blur=True, steps=MOTION_STEPS):
+    scene = motion_scenes.build_motion_scene(kind)
+    scene.render.use_motion_blur = blur
+    scene.lightcuts.motion_steps = steps
+    scene.lightcuts.error = 0.0     # 3 lights: exact, so that only the motion is compared
+    return scene, render_with_lightcuts(scene)
+
+
+def _still_at_centre(kind):
+    """Lightcuts' still at the shutter's centre (motion blur off)."""
+    scene = motion_scenes.build_motion_scene(kind)
+    r = scene.render
+    delta = {"START": 0.5, "CENTER": 0.0, "END": -0.5}[r.motion_blur_position] * r.motion_blur_shutter
+    t = motion_scenes.FRAME + delta
+    scene.frame_set(int(t), subframe=t - int(t))
+    r.use_motion_blur = False
+    scene.lightcuts.error = 0.0
+    return render_with_lightcuts(scene)["result"].radiance.astype(np.float64)
+
+
+@pytest.mark.parametrize("kind", motion_scenes.KINDS)
+def test_motion_blur_matches_cycles(addon, kind):
+    ref = cycles_reference(f"cycles_motion_{kind}.exr", "make_motion_refs.py")
+    scene, record = _render(kind)
+    motion = record["motion"]
+    assert motion is not None and len(motion.steps) == MOTION_STEPS
+    assert scene.frame_current == motion_scenes.FRAME and scene.frame_subframe == 0.0   # (restored)
+    img = record["result"].radiance.astype(np.float64)
+    assert record["stats"].samples == MOTION_STEPS * scene.render.resolution_x * scene.render.resolution_y
+    assert record["stats"].motion_steps == MOTION_STEPS
+    still = _still_at_centre(kind)
+    y, yr, ys = img @ LUM, ref @ LUM, still @ LUM
+    lit = yr > 0.01 * yr.mean()
+    rel = np.abs(y - yr) / np.where(lit, yr, 1)
+    rel_still = np.abs(ys - yr) / np.where(lit, yr, 1)
+    blurred = lit & (rel_still > 0.05)
+    for label, mask in (("lit", lit), ("blurred", blurred)):
+        err, err_still = rel[mask].mean(), rel_still[mask].mean()
+        print(f"{kind} {label}: {mask.sum()} px, mean |rel err| {100 * err:.2f}% "
+              f"(p95 {100 * np.percentile(rel[mask], 95):.2f}%; the still at the shutter's centre "
+              f"{100 * err_still:.2f}%)")
+        assert err <= MEAN_REL_ERR, (kind, label, err)
+    assert blurred.sum() > 250, blurred.sum()
+    assert rel_still[blurred].mean() > 3 * MEAN_REL_ERR      # the blur is visible, and matched
+    bias = (y[lit] - yr[lit]).sum() / yr[lit].sum()
+    print(f"{kind} bias {100 * bias:+.2f}%")
+    assert abs(bias) < 0.005, bias
+
+
+def test_shutter_times_and_held_objects(addon):
+    """START, 0.8 frames at frame 2: the steps at 2 + (k + 1/2) 0.8 / K;
+    BoxB (Motion Blur off) at the centre in every step; the lights held."""
+    scene, record = _render("object", steps=4)
+    motion = record["motion"]
+    np.testing.assert_allclose(motion.times, (np.arange(4) + 0.5) * 0.2)
+    main = record["scene"]
+    b = main.object_names.index("BoxB")
+    a = main.object_names.index("BoxA")
+    xs = []
+    for step in motion.steps:
+        np.testing.assert_array_equal(step.tri_vertices[step.tri_object == b], main.tri_vertices[main.tri_object == b])
+        np.testing.assert_array_equal(step.omni_position, main.omni_position)
+        xs.append(step.tri_vertices[step.tri_object == a][..., 0].mean())
+    # BoxA: 0.6 m per frame, 0.2 frames between steps
+    np.testing.assert_allclose(np.diff(xs), 0.12, atol=1e-5)
+    # the main export is at the shutter's centre (frame 2.4): BoxA half-way
+    centre = main.tri_vertices[main.tri_object == a][..., 0].mean()
+    np.testing.assert_allclose(centre, 0.5 * (xs[1] + xs[2]), atol=1e-5)
+    warnings = [m for level, m in record["reports"] if level == "WARNING"]
+    assert not any("Motion blur" in m for m in warnings), warnings
+
+
+def test_moving_light_and_unsupported_motion_are_named(addon):
+    scene = motion_scenes.build_motion_scene("object")
+    light = bpy.data.objects["PointWarm"]
+    light.parent = bpy.data.objects["BoxA"]           # moves with the box
+    light.matrix_parent_inverse = bpy.data.objects["BoxA"].matrix_world.inverted()
+    bpy.data.objects["BoxA"].cycles.use_deform_motion = False
+    bpy.data.objects["BoxA"].modifiers.new("Bend", "SIMPLE_DEFORM")
+    scene.cycles.rolling_shutter_type = "TOP"
+    scene.lightcuts.motion_steps = 2
+    record = render_with_lightcuts(scene)
+    warnings = [m for level, m in record["reports"] if level == "WARNING"]
+    assert any("'PointWarm'" in m and "shutter" in m for m in warnings), warnings
+    assert any("'BoxA'" in m and "Deformation Blur" in m for m in warnings), warnings
+    assert any("Rolling Shutter" in m for m in warnings), warnings
+    assert not any("'PointExposure'" in m for m in warnings), warnings
+
+
+def test_view_layer_motion_blur_off_renders_a_still(addon):
+    scene = motion_scenes.build_motion_scene("object")
+    bpy.context.view_layer.use_motion_blur = False
+    record = render_with_lightcuts(scene)
+    assert record["motion"] is None
+    assert record["stats"].motion_steps == 0
