@@ -133,6 +133,22 @@ _OPTIONAL_AREA_ARRAYS = {
     "area_visibility": (np.int32, ("Na",)),
 }
 AREA_CAMERA, AREA_GLOSSY, AREA_TRANSMISSION = 1, 2, 4
+# Point and spot lights' shapes seen by rays (lightcuts_core.light_shapes:
+# a ray crossing one gathers its radiance), added within version 1; absent =
+# none. Ns rows: centre, radius (> 0), radiance (W m^-2 sr^-1, uniform over
+# the shape), disk (1: Soft Falloff's disk of that radius facing the ray's
+# origin, 0: a sphere), the AREA_* bits of the rays that see it, and the
+# spot cone (axis, cos_half, blend as omni_spot_*; cos_half < -1: a point).
+_OPTIONAL_SPHERE_ARRAYS = {
+    "sphere_center": (np.float32, ("Ns", 3)),
+    "sphere_radius": (np.float32, ("Ns",)),
+    "sphere_radiance": (np.float32, ("Ns", 3)),
+    "sphere_disk": (np.int32, ("Ns",)),
+    "sphere_visibility": (np.int32, ("Ns",)),
+    "sphere_spot_axis": (np.float32, ("Ns", 3)),
+    "sphere_spot_cos_half": (np.float32, ("Ns",)),
+    "sphere_spot_blend": (np.float32, ("Ns",)),
+}
 # The solid angle (sr) each directional light stands for (a sky's or a wide
 # sun's sample; 0 = one exact direction), added within version 1: the Phong
 # lobes it lights are widened by it (shading.widened_exponent).
@@ -250,6 +266,15 @@ class Scene:
     area_radiance: np.ndarray | None = None     # (Na,3)
     area_disk: np.ndarray | None = None         # (Na,) 1 = disk / ellipse
     area_visibility: np.ndarray | None = None   # (Na,) AREA_* bits
+    # Point and spot lights' shapes seen by rays (_OPTIONAL_SPHERE_ARRAYS).
+    sphere_center: np.ndarray | None = None         # (Ns,3)
+    sphere_radius: np.ndarray | None = None         # (Ns,) m
+    sphere_radiance: np.ndarray | None = None       # (Ns,3)
+    sphere_disk: np.ndarray | None = None           # (Ns,) 1 = disk facing the ray origin
+    sphere_visibility: np.ndarray | None = None     # (Ns,) AREA_* bits
+    sphere_spot_axis: np.ndarray | None = None      # (Ns,3) unit
+    sphere_spot_cos_half: np.ndarray | None = None  # (Ns,) < -1: a point light
+    sphere_spot_blend: np.ndarray | None = None     # (Ns,)
     directional_solid_angle: np.ndarray | None = None  # (Nd,) sr; None = 0
     # Light sets (lightsets.py: light linking, shadow linking, Ray
     # Visibility, light groups); None = one plain set of every light.
@@ -347,25 +372,8 @@ class Scene:
             if not np.all(np.isfinite(arr)):
                 raise SceneError(f"{name}: non-finite value (NaN or inf)")
             setattr(self, name, arr)
-        n_area = None
-        for name, (dtype, pattern) in _OPTIONAL_AREA_ARRAYS.items():
-            value = getattr(self, name)
-            if value is None:
-                value = np.zeros((0,) + tuple(pattern[1:]), dtype)
-            try:
-                arr = np.ascontiguousarray(np.asarray(value), dtype=dtype)
-            except (TypeError, ValueError) as exc:
-                raise SceneError(f"{name}: cannot be read as {np.dtype(dtype).name}: {exc}") from None
-            if arr.ndim != len(pattern) or tuple(arr.shape[1:]) != tuple(pattern[1:]):
-                raise SceneError(f"{name}: expected shape {_fmt(pattern)}, got {arr.shape}")
-            if n_area is None:
-                n_area = arr.shape[0]
-            elif arr.shape[0] != n_area:
-                raise SceneError(f"{name}: has {arr.shape[0]} rows but area_center has {n_area}"
-                                 " (mismatched arrays)")
-            if arr.dtype.kind == "f" and not np.all(np.isfinite(arr)):
-                raise SceneError(f"{name}: non-finite value (NaN or inf)")
-            setattr(self, name, arr)
+        for group, first in ((_OPTIONAL_AREA_ARRAYS, "area_center"), (_OPTIONAL_SPHERE_ARRAYS, "sphere_center")):
+            self._validate_shape_arrays(group, first)
         n_dir = self.directional_direction.shape[0]
         for name, fill in _OPTIONAL_DIRECTIONAL.items():
             value = getattr(self, name)
@@ -382,6 +390,10 @@ class Scene:
             setattr(self, name, arr)
         if np.any(self.area_radiance < 0):
             raise SceneError("area_radiance: negative values are not allowed")
+        if np.any(self.sphere_radiance < 0):
+            raise SceneError("sphere_radiance: negative values are not allowed")
+        if np.any(self.sphere_radius <= 0):
+            raise SceneError("sphere_radius: must be > 0")
         if np.any((self.mat_alpha < 0) | (self.mat_alpha > 1)):
             raise SceneError("mat_alpha: must lie in [0, 1]")
         if np.any(self.mat_ior < 1):
@@ -542,6 +554,30 @@ class Scene:
             raise SceneError(f"camera_type: {self.camera_type!r} but camera_window_matrix is "
                              f"{'a perspective' if want == 'PERSP' else 'an orthographic'} projection")
 
+    def _validate_shape_arrays(self, group: dict, first: str) -> None:
+        """Check (and convert) one group of optional per-shape arrays
+        (_OPTIONAL_AREA_ARRAYS, _OPTIONAL_SPHERE_ARRAYS): dtype, trailing
+        shape, one row count, finite; None becomes 0 rows."""
+        rows = None
+        for name, (dtype, pattern) in group.items():
+            value = getattr(self, name)
+            if value is None:
+                value = np.zeros((0,) + tuple(pattern[1:]), dtype)
+            try:
+                arr = np.ascontiguousarray(np.asarray(value), dtype=dtype)
+            except (TypeError, ValueError) as exc:
+                raise SceneError(f"{name}: cannot be read as {np.dtype(dtype).name}: {exc}") from None
+            if arr.ndim != len(pattern) or tuple(arr.shape[1:]) != tuple(pattern[1:]):
+                raise SceneError(f"{name}: expected shape {_fmt(pattern)}, got {arr.shape}")
+            if rows is None:
+                rows = arr.shape[0]
+            elif arr.shape[0] != rows:
+                raise SceneError(f"{name}: has {arr.shape[0]} rows but {first} has {rows}"
+                                 " (mismatched arrays)")
+            if arr.dtype.kind == "f" and not np.all(np.isfinite(arr)):
+                raise SceneError(f"{name}: non-finite value (NaN or inf)")
+            setattr(self, name, arr)
+
     def _validate_programs(self) -> None:
         """corner_attributes (T,3,C), mat_program (one per material or
         none), textures (textures.ImageTexture); parses the programs once
@@ -663,7 +699,7 @@ def save_scene(path: str | os.PathLike, scene: Scene) -> None:
         raise SceneError("ies_omni: scenes with IES profiles cannot be saved as .npz yet")
     data = {name: getattr(scene, name)
             for name in list(_ARRAY_FIELDS) + list(_OPTIONAL_MATERIAL_ARRAYS) + list(_OPTIONAL_AREA_ARRAYS)
-            + list(_OPTIONAL_DIRECTIONAL)}
+            + list(_OPTIONAL_SPHERE_ARRAYS) + list(_OPTIONAL_DIRECTIONAL)}
     for name in list(_SCALAR_FIELDS) + list(_OPTIONAL_SCALARS):
         data[name] = np.asarray(getattr(scene, name))
     for name in _OPTIONAL_CAMERA_MATRICES:
@@ -785,7 +821,7 @@ def _load_checked(path) -> Scene:
         for name, default in _OPTIONAL_SCALARS.items():
             kwargs[name] = npz[name].item() if name in npz.files else default
         for name in list(_OPTIONAL_MATERIAL_ARRAYS) + list(_OPTIONAL_CAMERA_MATRICES) + list(_OPTIONAL_AREA_ARRAYS) \
-                + list(_OPTIONAL_DIRECTIONAL):
+                + list(_OPTIONAL_SPHERE_ARRAYS) + list(_OPTIONAL_DIRECTIONAL):
             if name in npz.files:
                 kwargs[name] = npz[name]
         kwargs["mat_names"] = tuple(str(s) for s in npz["mat_names"]) if "mat_names" in npz.files else ()

@@ -36,7 +36,8 @@ Area lights' shapes (Scene.area_*) are seen by the rays their visibility
 bits name (Cycles 5.0.1's defaults, measured: not by camera rays, by glossy
 and transmission rays): a ray crossing a light's front face before its
 surface gathers beta x the light's radiance and goes on (lights are no
-occluders, as Cycles' shade_light advances the ray beyond them).
+occluders, as Cycles' shade_light advances the ray beyond them); so do
+point and spot lights' spheres or disks (Scene.sphere_*, light_shapes.py).
 
 Rays that miss see the world background (``Scene.world_color``); a camera
 ray's background seen through alpha-cut surfaces alone keeps the pixel
@@ -53,6 +54,7 @@ import dataclasses
 
 import numpy as np
 
+from .light_shapes import sphere_radiance
 from .scene import AREA_CAMERA, AREA_GLOSSY, AREA_TRANSMISSION
 from .shading import ShadingPoints, luminance
 from .surface import SurfaceSample
@@ -278,8 +280,9 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
         if camera:
             hits.t[hits.t > tmax] = np.inf
         hits.tri[~np.isfinite(hits.t)] = -1
-        # Area lights crossed before the surface (or the clip plane).
-        seen = area_radiance(scene, org, dirn, np.minimum(hits.t, tmax) if camera else hits.t, kind)
+        # Area, point and spot lights crossed before the surface (or the clip plane).
+        t_end = np.minimum(hits.t, tmax) if camera else hits.t
+        seen = area_radiance(scene, org, dirn, t_end, kind) + sphere_radiance(scene, org, dirn, t_end, kind)
         lit_rays = np.flatnonzero(seen.max(1) > 0)
         if lit_rays.size:
             np.add.at(emission, sample[lit_rays], beta[lit_rays] * seen[lit_rays])

@@ -185,6 +185,31 @@ def _allocate(weights: np.ndarray, total: int, minimum: int) -> np.ndarray:
     return counts + base
 
 
+def _seen_by(ob, light) -> int:
+    """The AREA_* bits of the rays that see a light's shape: its object's
+    Ray Visibility (Cycles 5.0.1 defaults, measured: camera off, glossy and
+    transmission on); with Multiple Importance off only camera rays see it
+    (Cycles' lights_intersect skips a light without SHADER_USE_MIS for
+    every other ray, measured: a sphere light in a mirror reads 0)."""
+    seen = ((AREA_CAMERA if getattr(ob, "visible_camera", False) else 0)
+            | (AREA_GLOSSY if getattr(ob, "visible_glossy", True) else 0)
+            | (AREA_TRANSMISSION if getattr(ob, "visible_transmission", True) else 0))
+    if not getattr(getattr(light, "cycles", None), "use_multiple_importance_sampling", True):
+        seen &= AREA_CAMERA
+    return seen
+
+
+def _sphere_shape(ob, light, position, radius, radiance, cone=None) -> dict:
+    """A point or spot light's shape as rays see it (Scene.sphere_*,
+    lightcuts_core.light_shapes): radiance L = I / (pi r^2) uniform over a
+    disk facing the ray (Soft Falloff, the default) or the sphere; cone
+    (axis, cos_half, blend) for a spot."""
+    axis, cos_half, blend = cone if cone is not None else (np.array([0.0, 0.0, -1.0]), -2.0, 0.0)
+    return dict(center=position, radius=radius, radiance=radiance,
+                disk=int(bool(getattr(light, "use_soft_falloff", True))), visibility=_seen_by(ob, light),
+                spot_axis=axis, spot_cos_half=cos_half, spot_blend=blend)
+
+
 def _seed_for(seed: int, index: int) -> int:
     return int(np.random.SeedSequence([int(seed) & 0xFFFFFFFF, index]).generate_state(1)[0])
 
@@ -205,6 +230,7 @@ def export_lights(depsgraph, light_budget: int, seed: int):
     omni = []          # (position, intensity, axis, cos_half, blend, key)
     ies_lights = []    # (omni index, rotation (3,3), IESProfile)
     areas = []         # dicts
+    shapes = []        # dicts (_sphere_shape): point / spot lights' seen shapes
     suns = []          # dicts
     for inst in depsgraph.object_instances:
         ob = inst.object
@@ -256,6 +282,7 @@ def export_lights(depsgraph, light_budget: int, seed: int):
                 areas.append(dict(name=name, center=position, radius=radius, shape="SPHERE", key=key,
                                   radiance=radiance,
                                   weight=float(LUMINANCE64 @ radiance) * math.pi * 4 * math.pi * radius ** 2))
+                shapes.append(_sphere_shape(ob, light, position, radius, radiance))
                 continue
             if kind == "SPOT" and radius > 0:
                 warnings.append(f"Light {name}: radius {radius:g} m: the soft shadows of a spot light of "
@@ -271,6 +298,9 @@ def export_lights(depsgraph, light_budget: int, seed: int):
                 if getattr(light, "use_square", False):
                     warnings.append(f"Light {name}: square spot approximated by a round cone")
                 omni.append((position, intensity, axis, cos_half, blend, key))
+                if radius > 0:   # its disk / sphere is still seen as Cycles shows it
+                    shapes.append(_sphere_shape(ob, light, position, radius, intensity / (math.pi * radius ** 2),
+                                                (axis, cos_half, blend)))
             else:
                 omni.append((position, intensity, np.array([0.0, 0.0, -1.0]), -2.0, 0.0, key))
             if profile is not None:
@@ -296,13 +326,8 @@ def export_lights(depsgraph, light_budget: int, seed: int):
             if spread < math.pi - 1e-4:
                 warnings.append(f"Light {name}: spread {math.degrees(spread):.1f} deg is not supported, "
                                 "rendered with the full 180 deg cosine lobe")
-            # Seen by the rays Cycles' ray visibility names (5.0.1 defaults,
-            # measured: camera off, glossy and transmission on).
-            seen_by = ((AREA_CAMERA if getattr(ob, "visible_camera", False) else 0)
-                       | (AREA_GLOSSY if getattr(ob, "visible_glossy", True) else 0)
-                       | (AREA_TRANSMISSION if getattr(ob, "visible_transmission", True) else 0))
             areas.append(dict(name=name, center=position, normal=normal, u_axis=u_axis, v_axis=v_axis,
-                              seen_by=seen_by, key=key,
+                              seen_by=_seen_by(ob, light), key=key,
                               size_u=size_u, size_v=size_v, shape=shape, radiance=radiance,
                               weight=float(LUMINANCE64 @ radiance) * math.pi * area))
         elif kind == "SUN":
@@ -388,6 +413,11 @@ def export_lights(depsgraph, light_budget: int, seed: int):
         arrays["area_radiance"] = np.float32([a["radiance"] for a in flat])
         arrays["area_disk"] = np.int32([a["shape"] in ("DISK", "ELLIPSE") for a in flat])
         arrays["area_visibility"] = np.int32([a["seen_by"] for a in flat])
+    if shapes:
+        # point and spot lights' spheres / disks, seen by rays (Scene.sphere_*)
+        for field in shapes[0]:
+            arrays["sphere_" + field] = np.asarray([sh[field] for sh in shapes],
+                                                   np.int32 if field in ("disk", "visibility") else np.float32)
     if suns:
         parts = []
         solid_angles = []

@@ -21,6 +21,10 @@ Kinds:
 - ``screen``: an Emission screen seen directly and in a mirror.
 - ``glossy_sky``: a Principled cube of roughness 0.3 under a uniform world and a 5 deg sun
   (glossy bounces 0: the lobe sees the sky and the sun, not the lit floor).
+- ``sphere_mirror``: the mirror showing a point light of radius 0.3 m (Soft
+  Falloff on, Blender's default: Cycles draws a disk facing the ray) and a
+  spot of radius 0.15 m (Soft Falloff off: a sphere) whose cone edge crosses
+  its reflection, both in front of the mirror, out of the camera's view.
 """
 
 from __future__ import annotations
@@ -34,7 +38,8 @@ from mathutils import Vector
 import matched_scenes as ms
 from tools.bench.cycles_reference import cycles_settings as _cycles_settings
 
-KINDS = ("glass_sphere", "glass_pane", "mirror", "metal", "leaf", "screen", "glossy_sky", "leaf_texture")
+KINDS = ("glass_sphere", "glass_pane", "mirror", "metal", "leaf", "screen", "glossy_sky", "leaf_texture",
+         "sphere_mirror")
 WIDTH, HEIGHT = 80, 60
 BOUNCES = dict(max_bounces=8, glossy_bounces=4, transmission_bounces=8, transparent_max_bounces=8)
 
@@ -183,6 +188,12 @@ def build_scene(kind: str):
               mirror)
     elif kind == "leaf_texture":
         _leaf_card(scene)
+    elif kind == "sphere_mirror":
+        mirror = _material("Mirror", "ShaderNodeBsdfGlossy", Color=(0.9, 0.9, 0.9), Roughness=0.0)
+        _quad(scene, "Mirror", [(-2.5, 1.2, 0.05), (1.0, 1.9, 0.05), (1.0, 1.9, 2.5), (-2.5, 1.2, 2.5)], mirror)
+        ms._light(scene, "Bulb", "POINT", (-1.6, -0.7, 0.9), 80.0, colour=(1.0, 0.85, 0.7), shadow_soft_size=0.3)
+        ms._light(scene, "SpotBall", "SPOT", (0.5, 0.2, 0.7), 60.0, target=(0.3, 1.5, 1.1), colour=(0.7, 0.85, 1.0),
+                  shadow_soft_size=0.15, use_soft_falloff=False, spot_size=math.radians(70.0), spot_blend=0.4)
     elif kind == "glossy_sky":
         cube = _material("Glossy", "ShaderNodeBsdfPrincipled", **{"Base Color": (0.5, 0.15, 0.1),
                                                                   "Roughness": 0.3})

@@ -11,6 +11,8 @@ luminance exceeds 1% of the mean:
 
 - mean relative luminance error <= 3% (1.5% for glossy_sky);
 - no spikes: no pixel brighter than Cycles' brightest by more than 10%;
+- sphere_mirror: the mirror's images of a point light's disk and a spot's
+  sphere within 3% over their pixels (test_sphere_lights_seen_in_mirror);
 - glossy_sky, no blotches: the largest relative error of a 4x4 block's
   summed luminance <= 5% (the Principled specular layer a GGX lobe as
   Cycles shades it, lightcuts_core/microfacet.py: 13.45% as one Phong lobe,
@@ -104,3 +106,30 @@ def test_glossy_cube_under_sky_has_no_block_errors(addon, tmp_path):
     blocks = block_errors(img, ref)
     print(f"glossy_sky: largest 4x4 block error {100 * blocks.max():.2f}%")
     assert blocks.max() <= BLOCK_ERR, blocks.max()
+
+
+def test_sphere_lights_seen_in_mirror(addon, tmp_path):
+    """sphere_mirror: the mirror's images of the point light's disk (Soft
+    Falloff) and the spot's sphere (its cone's edge across it) have Cycles'
+    radiance, P / (4 pi * pi r^2) x the mirror's colour x the spot's cone,
+    within 3% over their pixels (reference luminance > 10, about 40 px),
+    and the same pixels are lit; with the bulb's Ray Visibility > Glossy off
+    it is gone from the mirror, as in Cycles (the test can fail)."""
+    ref = _reference("sphere_mirror")
+    img, last = render_lightcuts("sphere_mirror", tmp_path, addon)
+    y, yr = img @ LUMINANCE, ref @ LUMINANCE
+    shapes = yr > 10.0
+    rel = np.abs(y[shapes] - yr[shapes]) / yr[shapes]
+    print(f"sphere_mirror shapes: {shapes.sum()} px, mean |rel err| {100 * rel.mean():.3f}%, "
+          f"max {100 * rel.max():.2f}%, lit by Lightcuts {(y > 10.0).sum()} px")
+    assert shapes.sum() >= 30
+    assert rel.mean() <= 0.03, rel.mean()
+    assert ((y > 10.0) == shapes).mean() > 0.998
+    assert last["scene"].sphere_center.shape[0] == 2
+    bpy.data.objects["Bulb"].visible_glossy = False
+    engine = importlib.import_module(addon.__name__ + ".engine")
+    bpy.ops.render.render(write_still=True)
+    assert engine.LAST_RENDER.get("error") is None
+    from tools.bench.cycles_reference import read_rgb
+    hidden = read_rgb(bpy.context.scene.render.filepath) @ LUMINANCE
+    assert 10 <= (shapes & (hidden < 5.0)).sum() < shapes.sum()     # the bulb's image only
