@@ -319,14 +319,52 @@ def lens_sample_count(scene, lens_samples: int) -> int:
     return int(lens_samples) if getattr(scene, "camera_aperture_radius", 0.0) > 0 else 1
 
 
-def camera_samples(scene, spp: int, lens_samples: int, seed: int, pixel_count: int):
+def motion_pixel_samples(spp: int, steps: int) -> int:
+    """Pixel samples per shutter time of a motion-blurred render of spp
+    pixel samples over ``steps`` times: the spp samples are spread over the
+    times, each time getting ceil(spp / steps) of them (so every time has
+    one); spp = 1 (the pixel centre) gives one centre sample per time."""
+    return 1 if spp <= 1 else -(-int(spp) // int(steps))
+
+
+def samples_per_pixel(scene, spp: int, lens_samples: int, motion_step=()) -> int:
+    """Camera samples per pixel of one render: pixel samples (spp, or a
+    shutter time's share, motion_pixel_samples) x lens samples."""
+    pixel = motion_pixel_samples(spp, motion_step[1]) if motion_step else int(spp)
+    return pixel * lens_sample_count(scene, lens_samples)
+
+
+def _motion_offsets(spp: int, seed: int, pixel_count: int, motion_step) -> np.ndarray:
+    """The sub-pixel offsets (Q, m, 2) of shutter time k of K (motion_step):
+    the pattern of M = m K stratified samples (sample_offsets, m =
+    motion_pixel_samples), dealt to the K times by a per-pixel random
+    permutation (the same for every k, so the times share the pattern out
+    and no time follows a stratum); time k takes entries k, k + K, ..."""
+    k, n_steps = (int(v) for v in motion_step)
+    per = motion_pixel_samples(spp, n_steps)
+    if spp <= 1:
+        return sample_offsets(1, seed, pixel_count)
+    total = per * n_steps
+    pattern = sample_offsets(total, seed, pixel_count)
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed) & 0xFFFFFFFF, 0x7143]))
+    deal = np.argsort(rng.random((pixel_count, total)), axis=1)[:, k::n_steps]
+    return np.take_along_axis(pattern, deal[..., None], axis=1)
+
+
+def camera_samples(scene, spp: int, lens_samples: int, seed: int, pixel_count: int, motion_step=()):
     """Sub-pixel offsets (Q, S, 2) and lens positions (Q, S, 2) in [0,1)^2
     (None without depth of field) of the S = spp x L samples of each of Q
     pixels, L = lens_sample_count(scene, lens_samples): each pixel sample
     (sample_offsets) is repeated for L lens samples. The lens positions of
     a pixel are stratified over its S samples (a jittered grid, its strata
-    shuffled per pixel so they do not follow the pixel strata)."""
-    offsets = sample_offsets(spp, seed, pixel_count)
+    shuffled per pixel so they do not follow the pixel strata).
+    motion_step (k, K): the render is shutter time k of K (motion.py): its
+    pixel samples are its share of the spread pattern (_motion_offsets)
+    and its lens positions are drawn apart from the other times'."""
+    if motion_step:
+        offsets = _motion_offsets(spp, seed, pixel_count, motion_step)
+    else:
+        offsets = sample_offsets(spp, seed, pixel_count)
     n_lens = lens_sample_count(scene, lens_samples)
     if n_lens == 1 and getattr(scene, "camera_aperture_radius", 0.0) <= 0:
         return offsets, None
@@ -334,7 +372,8 @@ def camera_samples(scene, spp: int, lens_samples: int, seed: int, pixel_count: i
     s = offsets.shape[1]
     cols = math.ceil(math.sqrt(s))
     rows = math.ceil(s / cols)
-    rng = np.random.default_rng(np.random.SeedSequence([int(seed) & 0xFFFFFFFF, 0x1E25]))
+    key = [int(seed) & 0xFFFFFFFF, 0x1E25] + ([int(motion_step[0]), int(motion_step[1])] if motion_step else [])
+    rng = np.random.default_rng(np.random.SeedSequence(key))
     # a random choice of s of the cols x rows strata per pixel, jittered
     stratum = np.argsort(rng.random((pixel_count, cols * rows)), axis=1)[:, :s]
     cell = np.stack([stratum % cols, stratum // cols], axis=-1).astype(np.float64)

@@ -4,13 +4,17 @@ shaded at each of them, the K images averaged.
 Embree as embreex exposes it has no motion blur (no time-interpolated BVH),
 so each shutter time is a whole scene (``MotionScene.steps``: triangles,
 lights, camera at that time, camera.shutter_times) with its own BVH and
-its own light tree (lights parented to moving objects move), rendered as a
-still (render.Renderer); pixel sample i of step k is the pixel sample i of
-the still at time k, so each pixel sample is shaded at the K times (K time
-samples per pixel sample, as lens samples are for depth of field) and the
-pixel is the mean of its spp x K samples (the times stand for equal shares
-of the exposure: camera.shutter_times draws them through the shutter
-curve's inverted CDF, as Cycles draws its ray times). docs/PRODUCTION.md
+its own light tree (the add-on holds lamps at the shutter's centre, as
+Cycles does; emissive meshes move with their triangles), rendered as a
+still (render.Renderer). The pixel samples are spread over the times as
+Cycles gives each sample its time: spp = 1 (the pixel centre) is shaded
+at each of the K times; spp > 1 makes a stratified pattern of K x
+ceil(spp / K) samples per pixel, dealt to the times by a per-pixel random
+permutation (camera.camera_samples with settings.motion_step = (k, K)).
+Each sample has its own lightcut. The pixel is the mean of its times'
+images (the times stand for equal shares of the exposure:
+camera.shutter_times draws them through the shutter curve's inverted
+CDF, as Cycles draws its ray times). docs/PRODUCTION.md
 measures why a BVH per time step rather than anything else, and the share
 of cut work a multidimensional cut (Walter et al. 2006) could save.
 
@@ -80,9 +84,9 @@ def render_motion(motion: MotionScene, settings=None,
                   progress: Callable | None = None, cancel: Callable[[], bool] | None = None,
                   pixels: np.ndarray | None = None):
     """Render ``motion`` (MotionScene) with motion blur: each step as a
-    still (render.Renderer, its own BVH and light forest; the settings and
-    seed of every step the same, so each pixel sample keeps its sub-pixel
-    position over the K times), merged by merge_results. progress(fraction,
+    still (render.Renderer, its own BVH and light forest; the settings the
+    same but settings.motion_step = (k, K): its share of the pixel
+    samples), merged by merge_results. progress(fraction,
     tile): tile is None while a step renders (the fraction covers every
     step); after each step a render.Tile over the region whose result is the
     merge of the steps done. Cancelled: the merge of the finished steps (the
@@ -99,7 +103,8 @@ def render_motion(motion: MotionScene, settings=None,
                 progress((k + float(fraction)) / n, None)
         renderer = Renderer(step, threads=settings.threads, seed=settings.seed)
         try:
-            res = renderer.render(settings, progress=step_progress, cancel=cancel, pixels=pixels)
+            res = renderer.render(dataclasses.replace(settings, motion_step=(k, n)), progress=step_progress,
+                                  cancel=cancel, pixels=pixels)
         finally:
             renderer.close()
         if res.cancelled:

@@ -11,7 +11,7 @@ from typing import Callable
 
 import numpy as np
 
-from .camera import camera_samples, filter_weights, generate_rays, lens_sample_count, thin_lens_rays
+from .camera import camera_samples, filter_weights, generate_rays, samples_per_pixel, thin_lens_rays
 from .cancel import Cancelled
 from .lightforest import LightForest
 from .raytrace import Tracer, default_threads
@@ -591,7 +591,7 @@ class Renderer:
         order = np.argsort(tile_id, kind="stable")
         xs, ys, tile_id = xs[order], ys[order], tile_id[order]
         offsets, lens_uv = camera_samples(scene, settings.spp, settings.lens_samples, settings.seed,
-                                          xs.size)  # (Q, spp, 2)
+                                          xs.size, settings.motion_step)  # (Q, spp, 2)
         weights = filter_weights(offsets, settings.filter, settings.filter_width).reshape(-1)
         px = (xs[:, None] + offsets[..., 0]).reshape(-1)
         py = (ys[:, None] + offsets[..., 1]).reshape(-1)
@@ -640,8 +640,10 @@ class Renderer:
         t_start = time.perf_counter()  # (the set-ups above are timed in self.times)
         times = self.times.copy()
         timer = PhaseTimer(times)
-        # samples per pixel: spp pixel samples x lens samples (depth of field)
-        w, h, spp = scene.width, scene.height, settings.spp * lens_sample_count(scene, settings.lens_samples)
+        # samples per pixel: spp pixel samples (a shutter time's share with
+        # motion blur, motion.py) x lens samples (depth of field)
+        w, h, spp = scene.width, scene.height, samples_per_pixel(scene, settings.spp, settings.lens_samples,
+                                                                 settings.motion_step)
         with timer("camera_rays"):
             xs, ys, tile_id, weights, paths = self._camera_paths(scene, settings, pixels)
             points, point_sample = paths.points, paths.sample

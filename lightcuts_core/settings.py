@@ -114,6 +114,10 @@ class RenderSettings:
     # exported and each pixel sample shaded (camera.shutter_times); read by
     # the add-on's export, a still has one.
     motion_steps: int = _setting(16, 1, 1024)
+    # (k, K) when this render is shutter time k of K (set by
+    # motion.render_motion): its pixel samples are its share of the spp
+    # (camera.motion_pixel_samples); () for a still.
+    motion_step: tuple = ()
     # Specular paths (specular.py): camera rays continue through mirrors,
     # glass and alpha up to Cycles' bounce limits (Light Paths; Cycles'
     # defaults; the add-on passes the scene's).
@@ -154,6 +158,8 @@ class RenderSettings:
                 span = f">= {lo}" if hi is None else f"in [{lo}, {hi}]"
                 note = " (0 = auto)" if f.name in ("vpl_count", "vpl_clamp") else ""
                 raise ValueError(f"{f.name} must be {span}{note}, got {value}")
+        if self.motion_step and not (len(self.motion_step) == 2 and 0 <= self.motion_step[0] < self.motion_step[1]):
+            raise ValueError(f"motion_step must be (k, K) with 0 <= k < K, got {self.motion_step}")
         if self.block_size & (self.block_size - 1):
             raise ValueError(f"block_size must be a power of two >= 1, got {self.block_size}")
         from .camera import filter_weights

@@ -86,16 +86,41 @@ def test_moving_scene_is_the_mean_of_its_stills_exact_references():
 
 
 def test_static_steps_give_the_still():
+    """spp = 6 over 3 times: each renders 2 of the still's 6 stratified
+    pixel samples (dealt per pixel), so a scene that does not move gives the
+    still of 6 samples."""
     scene = testscenes.tiny_scene(32, 24)
-    settings = RenderSettings(processes=False, threads=1, spp=2, aovs=("depth", "normal", "crypto_object"))
+    settings = RenderSettings(processes=False, threads=1, spp=6, aovs=("normal", "crypto_object"))
     still = render(scene, settings)
     got = render_motion(MotionScene([scene] * 3, np.array([-0.1, 0.0, 0.1]), 1), settings)
-    np.testing.assert_allclose(got.radiance, still.radiance, rtol=1e-6, atol=1e-7)
-    np.testing.assert_array_equal(got.cut_size, still.cut_size)
+    assert got.stats.samples == still.stats.samples == 6 * 32 * 24
+    np.testing.assert_allclose(got.radiance, still.radiance, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(got.cut_size, still.cut_size, rtol=1e-6)
     np.testing.assert_allclose(got.aovs.normal, still.aovs.normal, atol=1e-6)
-    np.testing.assert_array_equal(got.aovs.depth, still.aovs.depth)
-    np.testing.assert_array_equal(got.aovs.crypto_object, still.aovs.crypto_object)
-    assert got.stats.shadow_rays == 3 * still.stats.shadow_rays
+    np.testing.assert_allclose(got.aovs.crypto_object[..., 1::2], still.aovs.crypto_object[..., 1::2], atol=1e-6)
+    np.testing.assert_array_equal(got.aovs.crypto_object[..., 0::2], still.aovs.crypto_object[..., 0::2])
+    assert got.stats.shadow_rays == still.stats.shadow_rays
+    # the pixel centre (spp = 1): the still at every time
+    centre = render_motion(MotionScene([scene] * 2, np.array([-0.1, 0.1]), 0), RenderSettings(processes=False,
+                                                                                               threads=1))
+    np.testing.assert_allclose(centre.radiance, render(scene, RenderSettings(processes=False, threads=1)).radiance,
+                               rtol=1e-6, atol=1e-7)
+
+
+def test_pixel_samples_are_dealt_to_the_times():
+    from lightcuts_core.camera import camera_samples, sample_offsets
+    scene = testscenes.tiny_scene(8, 6)
+    pattern = sample_offsets(8, 3, 5)
+    parts = [camera_samples(scene, 8, 1, 3, 5, (k, 4))[0] for k in range(4)]
+    assert all(p.shape == (5, 2, 2) for p in parts)
+    got = np.sort(np.concatenate(parts, axis=1)[..., 0] * 10 + np.concatenate(parts, axis=1)[..., 1], axis=1)
+    np.testing.assert_allclose(got, np.sort(pattern[..., 0] * 10 + pattern[..., 1], axis=1))
+    # every time gets one sample when spp < K; the times' samples differ per pixel
+    few = [camera_samples(scene, 3, 1, 0, 50, (k, 4))[0] for k in range(4)]
+    assert all(p.shape == (50, 1, 2) for p in few)
+    assert np.unique(np.floor(few[0][:, 0] * 2), axis=0).shape[0] > 1
+    with pytest.raises(ValueError, match="motion_step"):
+        RenderSettings(motion_step=(4, 4)).validate()
 
 
 def test_first_sample_passes_come_from_the_step_at_the_frame():
