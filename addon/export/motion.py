@@ -39,16 +39,16 @@ import numpy as np
 
 from lightcuts_core.camera import shutter_times
 from lightcuts_core.motion import MotionScene, nearest_step
-from lightcuts_core.scene import CAMERA_FIELDS
+from lightcuts_core.scene import CAMERA_FIELDS, Scene
 
 SHUTTER_CURVE_SAMPLES = 256
 
-# Light fields held at the shutter's centre (lamps and the world); the
-# oriented lights are the lamps' first, then the emissive triangles' (which move).
-_HELD_FIELDS = ("omni_position", "omni_intensity", "omni_spot_axis", "omni_spot_cos_half", "omni_spot_blend",
-                "ies_omni", "directional_direction", "directional_irradiance", "directional_solid_angle",
-                "area_center", "area_u", "area_v", "area_normal", "area_radiance", "area_disk",
-                "area_visibility", "light_set_omni", "light_set_directional", "world_color")
+# Light fields held at the shutter's centre (lamps and the world: every
+# Scene field of these prefixes); the oriented lights are the lamps' first,
+# then the emissive triangles' (which move with their geometry).
+_HELD_PREFIXES = ("omni_", "directional_", "area_", "sphere_", "ies_", "world_color", "light_set_omni",
+                  "light_set_directional")
+_HELD_FIELDS = tuple(f.name for f in dataclasses.fields(Scene) if f.init and f.name.startswith(_HELD_PREFIXES))
 _ORIENTED_FIELDS = ("oriented_position", "oriented_normal", "oriented_intensity", "light_set_oriented")
 
 

@@ -92,7 +92,10 @@ def test_shutter_times_and_held_objects(addon):
     xs = []
     for step in motion.steps:
         np.testing.assert_array_equal(step.tri_vertices[step.tri_object == b], main.tri_vertices[main.tri_object == b])
-        np.testing.assert_array_equal(step.omni_position, main.omni_position)
+        from lightcuts_addon.export.motion import _HELD_FIELDS
+        for name in _HELD_FIELDS:     # (lamps, their shapes, the world)
+            if isinstance(getattr(main, name), np.ndarray):
+                np.testing.assert_array_equal(getattr(step, name), getattr(main, name), err_msg=name)
         xs.append(step.tri_vertices[step.tri_object == a][..., 0].mean())
     # BoxA: 0.6 m per frame, 0.2 frames between steps
     np.testing.assert_allclose(np.diff(xs), 0.12, atol=1e-5)
