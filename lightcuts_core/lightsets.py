@@ -61,8 +61,9 @@ reference (reference.py) and both cut refinements follow them alike and
   relatively less exact there (a criterion per group would refine every
   dim group to its own 2%, at the cost of more nodes and shadow rays).
 
-The visibility grid (its sampled shadow rays see every surface) culls only
-the nodes of sets whose shadow rays every triangle blocks
+The visibility grid (its sampled shadow rays see every opaque surface,
+visgrid.grid_occluders) culls only the nodes of sets whose shadow rays
+every triangle blocks
 (``LightForest.node_uncullable``, visgrid._deepest_tested), and is off when
 there are none (``grid_limit``: e.g. an object that casts no shadow).
 """
@@ -291,12 +292,10 @@ def of(scene) -> LightSets | None:
 
 
 def grid_limit(scene) -> str | None:
-    """Why the visibility grid (sampled shadow rays against every surface)
-    cannot serve this scene, or None: partly transparent surfaces, or
-    shadow rules other than the plain one."""
-    from .shadow import has_transparency
-    if has_transparency(scene):
-        return "the scene has partly transparent surfaces (alpha < 1), which it does not see through"
+    """Why the visibility grid cannot serve this scene, or None: no light's
+    shadow rays are blocked by every object (its rays are traced against
+    every opaque surface; partly transparent ones and glass it sees
+    through, visgrid.grid_occluders)."""
     rules = LightSets.of(scene)
     if rules is not None and not np.any(rules.shadow_class[:-1] == 0):
         return ("no light's shadows are blocked by every object (lights without shadows, objects that "

@@ -626,7 +626,7 @@ class Renderer:
             if settings.visibility_grid and not settings.reference:
                 limit = grid_limit(self.scene)
                 if limit:
-                    # (its sampled shadow rays treat every surface as opaque, blocking every light)
+                    # (its sampled shadow rays see every opaque surface, as every light's should)
                     grid_warning = f"Invisible clusters (the visibility grid) are off: {limit}"
                 elif not settings.visibility_grid_adaptive:
                     visibility = self.visibility_grid(settings.visibility_cache_dir, setup, cancel)

@@ -54,6 +54,23 @@ all checked (pair, point) combinations). Cells
 with no surface sample get no entry (``cell_of`` gives -1 there): nothing is
 ever invisible from them.
 
+What blocks the grid's rays: opaque surfaces only
+-------------------------------------------------
+The render's shadow rays go on through partly covering surfaces (alpha < 1,
+the Transparent BSDF: shadow.transmittance, V = prod (1 - alpha)), so a
+light behind an alpha card is dimmed, not hidden. The grid's rays are
+traced against the opaque triangles only (``grid_occluders``: a material
+that blocks every shadow ray at every point, surface.uniform_shadow == 0,
+and lets no light through by transmission), an Embree scene of their own
+(``occluder_tracer``). Everything else is transparent to them: partly
+covering materials, materials whose cover is evaluated per point (an
+image's alpha) and glass (transmission > 0; the render's shadow rays stop
+at it today, as Cycles' do, but a mark behind it would be wrong the day
+they go through it, and glass hides little). A mark can then only say
+"every sampled ray meets an opaque surface", never less than the render's
+shadow rays see: the marks stay as conservative as in an opaque scene. The
+occluder mask is part of the cache key (a material edit rebuilds).
+
 Testing top-down, with early exit
 ---------------------------------
 Levels are tested top-down from the roots. A node invisible from a cell makes
@@ -76,8 +93,8 @@ descendants of a tested node inherit its mark.
 Cache
 -----
 ``VisibilityGrid.load_or_build`` keys the result by sha256 of the triangles,
-all light arrays, the light forest's structure and the build parameters (not
-the camera), stored as ``.npz`` in ``$LIGHTCUTS_CACHE_DIR`` or
+all light arrays, the light forest's structure, the occluder mask and the
+build parameters (not the camera), stored as ``.npz`` in ``$LIGHTCUTS_CACHE_DIR`` or
 ``~/.cache/lightcuts``. An entry that cannot be read, fails its checksum or
 does not fit the scene's light trees (shapes, dtypes, index ranges) is
 rebuilt and replaced with a warning; a cache folder that cannot be written
@@ -100,7 +117,7 @@ from . import cache as _cache
 from .cancel import check as check_cancel
 from .shadow import shadow_offset
 
-FORMAT_VERSION = 3          # bump when the build changes its result (or the entry's layout)
+FORMAT_VERSION = 4          # 4: opaque occluders only; bump when the build changes its result (or the entry's layout)
 CACHE_TAG = f"lightcuts-visgrid-v{FORMAT_VERSION}"
 CACHE_PREFIX = "visgrid-"   # entry file names: visgrid-<key[:40]>.npz
 
@@ -388,6 +405,62 @@ def _rank_in_runs(keys_sorted):
 
 
 # --------------------------------------------------------------------------
+# what blocks the grid's rays
+# --------------------------------------------------------------------------
+def opaque_materials(scene) -> np.ndarray:
+    """(M,) bool per material: it blocks every shadow ray at every point of
+    its surface (surface.uniform_shadow == 0: covers all, or a mirror; NaN,
+    evaluated per point, is not) and transmits nothing (transmission == 0
+    in its constants and, for a node program of constant value, in the
+    program's). Kept on the scene (as uniform_shadow)."""
+    cached = getattr(scene, "_grid_opaque_materials", None)
+    if cached is not None:
+        return cached
+    from . import shader_nodes
+    from .surface import _programs, uniform_shadow
+    blocks = uniform_shadow(scene) == 0                                    # (M,) (NaN: False)
+    transmission = np.asarray(scene.mat_transmission, np.float32).reshape(blocks.size, -1)
+    transmissive = transmission.max(axis=1, initial=0.0) > 0
+    for m, program in enumerate(_programs(scene)):     # (one per material, a handful)
+        if program is not None and blocks[m]:
+            # (uniform_shadow gave 0: a program of constant value)
+            t = shader_nodes.evaluate_constant(program)
+            transmissive[m] |= float(np.max(np.asarray(t.transmission, np.float32))) > 0
+    out = blocks & ~transmissive
+    try:
+        scene._grid_opaque_materials = out
+    except AttributeError:   # (a stand-in without the field)
+        pass
+    return out
+
+
+def grid_occluders(scene) -> np.ndarray:
+    """(T,) bool: the triangles that may block the grid's rays, those of
+    opaque_materials (see the module docstring)."""
+    return opaque_materials(scene)[np.asarray(scene.tri_material, np.int64)]
+
+
+class _NoOccluder:
+    """The tracer of a scene with nothing opaque: no ray is blocked."""
+
+    def occluded(self, origin, direction, tfar, threads=None):
+        return np.zeros(np.shape(origin)[0], bool)
+
+
+def occluder_tracer(scene, tracer):
+    """The tracer the grid's rays are traced with: ``tracer`` itself when
+    every triangle is opaque, else an Embree scene of the opaque triangles
+    (lightsets.subset_tracer, built once per tracer and mask)."""
+    mask = grid_occluders(scene)
+    if mask.all():
+        return tracer
+    if not mask.any():
+        return _NoOccluder()
+    from .lightsets import subset_tracer
+    return subset_tracer(tracer, mask)
+
+
+# --------------------------------------------------------------------------
 # shadow rays from cell samples to node lights
 # --------------------------------------------------------------------------
 def _clear_rays(tracer, x, n, target, is_dir, eps, chunk_rays):
@@ -576,6 +649,7 @@ class VisibilityGrid:
         min_cell_points; seed; chunk_rays."""
         p = _resolve_params(params)
         t0 = time.perf_counter()
+        tracer = occluder_tracer(scene, tracer)     # (only opaque surfaces block the grid's rays)
         rng = np.random.default_rng(p["seed"])
         layout, target, is_dir = _forest_lights(scene, forest)
         lo, hi = _scene_bounds(scene)
@@ -691,8 +765,9 @@ class VisibilityGrid:
     # -- cache ---------------------------------------------------------------
     @staticmethod
     def cache_key(scene, forest, **params) -> str:
-        """sha256 of the triangles, every light array, the forest structure
-        and the resolved build parameters. The camera is not part of it."""
+        """sha256 of the triangles, every light array, the forest structure,
+        the occluders (grid_occluders) and the resolved build parameters.
+        The camera is not part of it."""
         p = _resolve_params(params)
         arrays = {name: getattr(scene, name) for name in (
             "tri_vertices", "omni_position", "omni_intensity", "omni_spot_axis", "omni_spot_cos_half",
@@ -700,6 +775,7 @@ class VisibilityGrid:
             "directional_direction", "directional_irradiance")}
         for name in ("rep", "kind", "shared", "other", "leaf", "roots", "bbox_min", "bbox_max"):
             arrays["forest_" + name] = getattr(forest, name)
+        arrays["occluders"] = np.packbits(grid_occluders(scene))     # (a material edit rebuilds)
         return _cache.content_key(CACHE_TAG, arrays, p)
 
     @classmethod
@@ -1090,6 +1166,7 @@ def false_invisible_rate(grid: VisibilityGrid, scene, forest, tracer, n_pairs: i
     sampled light: how much of the cells' surface is wrong), rays,
     clear_rays)."""
     rng = np.random.default_rng(seed)
+    tracer = occluder_tracer(scene, tracer)     # (what the render's shadow rays cannot see through)
     layout = ForestLayout.of(forest)
     target, is_dir = light_targets(scene, forest, layout)
     eps = float(shadow_offset(scene))

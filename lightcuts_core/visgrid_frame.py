@@ -229,14 +229,13 @@ def frame_grid(scene, forest, tracer, points, shade, cache_dir=None, cancel=None
         build = needed[pays]
         if build.size == 0:
             break
-        counting = _CountingTracer(tracer)
-        new = VisibilityGrid.build(scene, forest, counting, cancel=cancel, cells=build)
+        new = VisibilityGrid.build(scene, forest, tracer, cancel=cancel, cells=build)
         if build.size >= pilot.cells:
             # The rays per cell of a bigger sample of cells: a better cost,
             # kept for later renders; cells that pay at the new cost are
             # built in the next batch, so that the next render of this
             # view finds nothing more to build.
-            pilot.cost = counting.rays / build.size
+            pilot.cost = new.stats["rays"] / build.size
         grid = merged(grid, new)
         tried = np.union1d(tried, build)
         stats.cells_built += int(build.size)
@@ -271,9 +270,8 @@ def _pilot(scene, forest, tracer, points, point_cell, cells, per_cell, shade, ca
     if blocked < MIN_BLOCKED_FRACTION:
         return (PilotFigures(blocked, float("inf"), 0.0, int(index.size), int(pick.size),
                              time.process_time() - c0), None, pick)
-    build_rays = _CountingTracer(tracer)
-    grid = VisibilityGrid.build(scene, forest, build_rays, cancel=cancel, cells=pick)
-    cost = build_rays.rays / max(pick.size, 1)          # shadow rays per built cell
+    grid = VisibilityGrid.build(scene, forest, tracer, cancel=cancel, cells=pick)
+    cost = grid.stats["rays"] / max(pick.size, 1)       # shadow rays per built cell
     with_grid = shade(index, grid, tracer)
     # saving per point = (cut nodes removed per point) x NODE_COST_IN_RAYS
     cut_plain = float(np.mean(plain.cut_size)) if index.size else 0.0
