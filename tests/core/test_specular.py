@@ -315,12 +315,12 @@ def test_lightcuts_at_error_zero_equals_the_reference_with_specular_paths(block_
 
 def test_passes_sum_over_every_point_of_a_pixel():
     """Cut Size and Shadow Rays of a pixel behind an alpha card add the card's
-    point and the wall's point; the visibility grid is off (with a warning)
-    in a scene with alpha."""
+    point and the wall's point; the visibility grid serves a scene with
+    alpha (no warning: only opaque surfaces block its rays)."""
     scene = _mixed_scene()
     lc = render(scene, reference=False, error=0.02)
     ref = render(scene, reference=True)
-    assert any("visibility grid" in w for w in lc.warnings)
+    assert not any("visibility grid" in w.lower() for w in lc.warnings), lc.warnings
     # the exact reference's cut size is the number of lights per point
     n_lights = scene.n_lights
     counts = np.round(ref.cut_size / n_lights)
