@@ -124,6 +124,13 @@ def envmap_mean(image, strength: float = 1.0):
 
 
 def envmap_to_directional(image, n_samples, seed=0, rotation=None, strength=1.0):
+    """An equirectangular environment map as importance-sampled directional
+    lights: (direction (N,3), irradiance (N,3)) of ``envmap_lights`` (see there)."""
+    direction, irradiance, _ = envmap_lights(image, n_samples, seed, rotation, strength)
+    return direction, irradiance
+
+
+def envmap_lights(image, n_samples, seed=0, rotation=None, strength=1.0):
     """An equirectangular environment map as importance-sampled directional lights.
 
     image (H, W, 3) linear radiance W/(sr m^2), Blender's equirectangular
@@ -132,22 +139,27 @@ def envmap_to_directional(image, n_samples, seed=0, rotation=None, strength=1.0)
     one pixel are merged); seed for the jitter of the strata; rotation (3,3)
     world-from-map or None; strength multiplies the radiance.
 
-    Returns direction (N,3) unit, pointing towards the sky, and irradiance
-    (N,3) W/m^2 on a surface facing it, float32, N <= n_samples (0 for a black
-    map or n_samples <= 0).
+    Returns direction (N,3) unit, pointing towards the sky, irradiance
+    (N,3) W/m^2 on a surface facing it and the solid angle (N,) sr each light
+    stands for, float32, N <= n_samples (0 for a black map or n_samples <= 0).
+    The solid angle is the spacing of the samples about the light: a pixel
+    expecting m = n p samples is met once every 1 / m draws of its pixel's
+    Omega, so a light stands for Omega / min(m, 1) (the whole pixel when its
+    samples merge, m >= 1); the glossy lobes it lights are widened by it
+    (shading.widened_exponent), as a uniform sky's by 4 pi / n.
     """
     img = _clean(image)
     n = int(n_samples)
     strength = float(strength)
     if n <= 0 or not (strength > 0) or not math.isfinite(strength):
-        return _empty()
+        return _empty() + (_f32(np.zeros(0)),)
     h, w = img.shape[:2]
     omega_row = pixel_solid_angles(h, w)                       # (H,)
     power = (img @ LUMINANCE64) * omega_row[:, None]             # (H, W) lum(L) * Omega
     flat_cdf = np.cumsum(power.ravel())                        # row-major CDF, float64
     total = float(flat_cdf[-1])
     if not (total > 0) or not math.isfinite(total):
-        return _empty()
+        return _empty() + (_f32(np.zeros(0)),)
     row_end = flat_cdf[w - 1::w]                               # CDF at each row's last pixel
     row_begin = np.concatenate(([0.0], row_end[:-1]))
 
@@ -180,4 +192,6 @@ def envmap_to_directional(image, n_samples, seed=0, rotation=None, strength=1.0)
         rot = np.asarray(rotation, np.float64).reshape(3, 3)
         direction = direction @ rot.T
     direction /= np.linalg.norm(direction, axis=1, keepdims=True)
-    return _f32(direction), _f32(irradiance)
+    expected = n * power.ravel()[pix] / total                  # m = n p of each light's pixel
+    solid_angle = omega_row[r] / np.minimum(expected, 1.0)     # Omega / min(m, 1)
+    return _f32(direction), _f32(irradiance), _f32(solid_angle)

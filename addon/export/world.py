@@ -27,8 +27,10 @@ under the world only):
   values, converted with the sRGB curve for the sRGB colour space, kept for
   Non-Color / linear spaces (others: sRGB curve + warning). Alpha is ignored.
   The map (x Strength x the Multiply colour) becomes
-  ``lightcuts_core.envmap.envmap_to_directional`` lights (``budget``
-  samples, merged per pixel, so at most ``budget`` lights), rotated by the
+  ``lightcuts_core.envmap.envmap_lights`` lights (``budget``
+  samples, merged per pixel, so at most ``budget`` lights, each with the
+  solid angle it stands for: the glossy lobes it lights are widened by it,
+  as the uniform sky's), rotated by the
   inverse of the Mapping's lookup (lookup = R(euler XYZ) for POINT / VECTOR /
   NORMAL, R^T for TEXTURE; verified: tests/data/env_check_convention.py).
   Each pixel is a constant patch (Cycles interpolates Linear / Cubic: the
@@ -322,9 +324,10 @@ def export_world(depsgraph, budget: int, seed: int):
             strength = 1.0
         else:
             strength = float(scale[0])
-        direction, irradiance = envmap.envmap_to_directional(image, n, seed, rotation=env["rotation"],
-                                                             strength=strength)
-        solid_angle = np.zeros(direction.shape[0], np.float32)   # (importance-sampled: not widened)
+        # each light stands for the spacing of the samples about it: the
+        # lobes it lights are widened by it (envmap.envmap_lights)
+        direction, irradiance, solid_angle = envmap.envmap_lights(image, n, seed, rotation=env["rotation"],
+                                                                  strength=strength)
     else:
         direction, irradiance = conversions.uniform_sky_to_directional(radiance, n, seed)
         # each light stands for 4 pi / n: the lobes it lights are widened

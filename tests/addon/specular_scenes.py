@@ -25,6 +25,10 @@ Kinds:
   Falloff on, Blender's default: Cycles draws a disk facing the ray) and a
   spot of radius 0.15 m (Soft Falloff off: a sphere) whose cone edge crosses
   its reflection, both in front of the mirror, out of the camera's view.
+- ``glossy_env``: glossy_sky's cube under an image world (``env_sky_image``:
+  a blue gradient sky, a bright warm glow, a dark ground; an Environment
+  Texture of a packed float image) on a floor to the horizon (the camera
+  sees no background: the core's is the map's mean), no sun.
 """
 
 from __future__ import annotations
@@ -39,7 +43,7 @@ import matched_scenes as ms
 from tools.bench.cycles_reference import cycles_settings as _cycles_settings
 
 KINDS = ("glass_sphere", "glass_pane", "mirror", "metal", "leaf", "screen", "glossy_sky", "leaf_texture",
-         "sphere_mirror")
+         "sphere_mirror", "glossy_env")
 WIDTH, HEIGHT = 80, 60
 BOUNCES = dict(max_bounces=8, glossy_bounces=4, transmission_bounces=8, transparent_max_bounces=8)
 
@@ -119,6 +123,39 @@ def _leaf_card(scene):
     return ob
 
 
+def env_sky_image(h=64, w=128):
+    """(h, w, 3) float32 equirectangular sky, row 0 at the top (v = 1): a
+    blue gradient above the horizon, a dark ground and a bright warm glow
+    (a Gaussian of 10 deg, about two thirds of the map's power) at
+    elevation 40 deg behind the camera's left, so the cube's top face
+    reflects the plain sky, where the samples are sparse."""
+    import numpy as np
+    rows, cols = np.mgrid[0:h, 0:w]
+    elev = math.pi * (0.5 - (rows + 0.5) / h)                # v = 1 - (row + 0.5) / h
+    azim = math.pi - 2 * math.pi * (cols + 0.5) / w          # Blender: u = 0.5 - atan2(y, x) / (2 pi)
+    d = np.stack([np.cos(elev) * np.cos(azim), np.cos(elev) * np.sin(azim), np.sin(elev)], -1)
+    sky = np.where(elev[..., None] > 0,
+                   np.array([0.25, 0.4, 0.85]) * (0.5 + 0.6 * np.sin(np.maximum(elev, 0)))[..., None],
+                   np.array([0.08, 0.07, 0.06]))
+    g_el, g_az = math.radians(40.0), math.radians(-120.0)
+    glow_dir = np.array([math.cos(g_el) * math.cos(g_az), math.cos(g_el) * math.sin(g_az), math.sin(g_el)])
+    ang = np.arccos(np.clip(d @ glow_dir, -1, 1))
+    glow = np.exp(-0.5 * (ang / math.radians(10.0)) ** 2)[..., None] * np.array([40.0, 34.0, 24.0])
+    return (sky + glow).astype(np.float32)
+
+
+def _packed_float_image(name, rgb):
+    """A packed float image of an (H, W, 3) row-0-top array (Blender's
+    pixels run bottom-up)."""
+    import numpy as np
+    h, w = rgb.shape[:2]
+    image = bpy.data.images.new(name, w, h, float_buffer=True, alpha=True)
+    rgba = np.concatenate([rgb[::-1], np.ones((h, w, 1), np.float32)], axis=-1)
+    image.pixels.foreach_set(np.ascontiguousarray(rgba, np.float32).ravel())
+    image.pack()
+    return image
+
+
 def _quad(scene, name, corners, material):
     return ms._mesh_object(scene, name, corners, [(0, 1, 2, 3)], material)
 
@@ -153,7 +190,7 @@ def build_scene(kind: str):
         raise ValueError(f"kind: expected one of {KINDS}, got {kind!r}")
     scene = ms._base_scene()
     scene.render.resolution_x, scene.render.resolution_y = WIDTH, HEIGHT
-    if kind != "glossy_sky":
+    if kind not in ("glossy_sky", "glossy_env"):
         _surroundings(scene)
     if kind == "glass_sphere":
         glass = _material("Glass", "ShaderNodeBsdfGlass", Color=(1.0, 1.0, 1.0), Roughness=0.0, IOR=1.45)
@@ -203,9 +240,23 @@ def build_scene(kind: str):
         bg.inputs["Strength"].default_value = 1.0
         sun = ms._light(scene, "Sun", "SUN", (0, 0, 5), 3.0, angle=math.radians(5.0))
         sun.rotation_euler = (math.radians(40), 0.0, math.radians(-150))
+    elif kind == "glossy_env":
+        cube = _material("Glossy", "ShaderNodeBsdfPrincipled", **{"Base Color": (0.5, 0.15, 0.1),
+                                                                  "Roughness": 0.3})
+        _box(scene, "GlossyCube", cube, (-0.6, -1.4, 0.0), (0.6, -0.2, 1.2))
+        # a floor to the horizon in view (the camera sees no background)
+        bpy.data.objects.remove(bpy.data.objects["Floor"])
+        floor = ms._diffuse_material("Ground", ms.FLOOR_COLOUR)
+        _quad(scene, "Ground", [(-40, -40, 0), (40, -40, 0), (40, 40, 0), (-40, 40, 0)], floor)
+        tree = scene.world.node_tree
+        bg = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeBackground")
+        env = tree.nodes.new("ShaderNodeTexEnvironment")
+        env.image = _packed_float_image("EnvSky", env_sky_image())
+        tree.links.new(env.outputs["Color"], bg.inputs["Color"])
+        bg.inputs["Strength"].default_value = 1.0
     bpy.context.view_layer.update()
     set_bounces(scene)
-    if kind == "glossy_sky":
+    if kind in ("glossy_sky", "glossy_env"):
         # a rough lobe's glossy bounces would see the lit floor (indirect
         # light the engine does not trace); with none Cycles' glossy lobe
         # still sees the world and the sun (emitters, "terminate after

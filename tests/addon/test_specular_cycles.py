@@ -11,6 +11,9 @@ luminance exceeds 1% of the mean:
 
 - mean relative luminance error <= 3% (1.5% for glossy_sky);
 - no spikes: no pixel brighter than Cycles' brightest by more than 10%;
+- glossy_env, the same cube under an image world: the largest 4x4 block's
+  error <= 5% (its sky's lights widen the lobes they light by the solid
+  angle each stands for, lightcuts_core/envmap.envmap_lights);
 - sphere_mirror: the mirror's images of a point light's disk and a spot's
   sphere within 3% over their pixels (test_sphere_lights_seen_in_mirror);
 - glossy_sky, no blotches: the largest relative error of a 4x4 block's
@@ -42,9 +45,14 @@ DEFAULT_MEAN_REL_ERR = 0.03
 SPIKE = 1.10
 BLOCK_ERR = 0.05
 BUDGET = 4096
+# Light budget per kind: glossy_env's image sky at 1,024 lights, where its
+# samples are sparse enough to show blotches unwidened (measured on the
+# cube's top face: largest 4x4 block 9.74% unwidened, 4.18% widened; at
+# 4,096: 4.56% / 4.59%, the top face 3.4% / 2.1%)
+BUDGETS = {"glossy_env": 1024}
 # Lightcuts error threshold per kind (the engine's default 0.02): the uniform
 # sky as in test_cycles_match (at 0.02 the floor came out 2-3% bright).
-ERROR = {"glossy_sky": 0.01}
+ERROR = {"glossy_sky": 0.01, "glossy_env": 0.01}
 
 
 def _reference(kind):
@@ -71,7 +79,7 @@ def render_lightcuts(kind, tmp_path, addon):
     scene.render.engine = "LIGHTCUTS"
     props = scene.lightcuts
     props.spp = 1
-    props.light_budget = BUDGET
+    props.light_budget = BUDGETS.get(kind, BUDGET)
     props.seed = 0
     props.error = ERROR.get(kind, 0.02)
     scene.render.image_settings.file_format = "OPEN_EXR"
@@ -105,6 +113,17 @@ def test_glossy_cube_under_sky_has_no_block_errors(addon, tmp_path):
     img, _ = render_lightcuts("glossy_sky", tmp_path, addon)
     blocks = block_errors(img, ref)
     print(f"glossy_sky: largest 4x4 block error {100 * blocks.max():.2f}%")
+    assert blocks.max() <= BLOCK_ERR, blocks.max()
+
+
+def test_glossy_cube_under_image_world_has_no_block_errors(addon, tmp_path):
+    ref = _reference("glossy_env")
+    img, last = render_lightcuts("glossy_env", tmp_path, addon)
+    blocks = block_errors(img, ref)
+    omega = last["scene"].directional_solid_angle
+    print(f"glossy_env: largest 4x4 block error {100 * blocks.max():.2f}%, {omega.size} sky lights standing for "
+          f"{omega.min():.3g}-{omega.max():.3g} sr")
+    assert omega.size > 100 and omega.min() > 0
     assert blocks.max() <= BLOCK_ERR, blocks.max()
 
 

@@ -210,3 +210,28 @@ def test_large_map_many_lights():
     img = rng.random((1024, 2048, 3)).astype(np.float32)
     d, e = envmap.envmap_to_directional(img, 16384, seed=0)
     assert d.shape[0] > 16000
+
+
+def test_solid_angle_each_light_stands_for():
+    """envmap_lights: a light stands for Omega / min(n p, 1): its pixel's
+    solid angle when the pixel expects a sample or more (merged), else the
+    spacing of the samples, 1 / (n pdf) (4 pi / n on a uniform map)."""
+    coarse = np.ones((8, 16, 3))
+    d, e, omega = envmap.envmap_lights(coarse, 4096, seed=0)
+    r, _ = np.divmod(np.arange(8 * 16), 16)
+    z = d[:, 2].astype(np.float64)
+    rows = np.clip(np.floor(np.arccos(np.clip(z, -1, 1)) / np.pi * 8), 0, 7).astype(int)
+    np.testing.assert_allclose(omega, envmap.pixel_solid_angles(8, 16)[rows], rtol=1e-5)
+    fine = np.ones((128, 256, 3))
+    d, e, omega = envmap.envmap_lights(fine, 512, seed=0)
+    np.testing.assert_allclose(omega, 4 * np.pi / 512, rtol=1e-4)
+    # a map twice as bright on its upper half: the samples there are twice as dense
+    two = np.ones((128, 256, 3))
+    two[:64] *= 2.0
+    d, e, omega = envmap.envmap_lights(two, 512, seed=0)
+    total = 4 * np.pi * 1.5
+    want = np.where(d[:, 2] > 0, total / (512 * 2.0), total / 512)
+    np.testing.assert_allclose(omega, want, rtol=1e-4)
+    d2, e2 = envmap.envmap_to_directional(two, 512, seed=0)
+    np.testing.assert_array_equal(d2, d)
+    np.testing.assert_array_equal(e2, e)
