@@ -749,7 +749,8 @@ def _mapping(ctx, args, p):
 # -- textures ------------------------------------------------------------------
 @_op("tex_image", 2)
 def _tex_image(ctx, args, p):
-    """params texture (index into the scene's textures), interpolation,
+    """params texture (index into the scene's textures), tiles (a UDIM
+    image: [[tile number, texture index], ...], _udim_lookup), interpolation,
     extension, footprint_attr (the UV attribute the lookup's coordinates
     come from, for the mip level: the ray's width at the hit times the
     attribute's UV units per metre there). args vector (UV). Outputs
@@ -763,8 +764,40 @@ def _tex_image(ctx, args, p):
         if g is not None:
             scale = np.sqrt(np.linalg.norm(g[:, 0], axis=1) * np.linalg.norm(g[:, 1], axis=1))
             footprint = ctx.footprint * scale * float(p.get("footprint_scale", 1.0))
-    rgba = _textures.lookup(tex, uv, footprint, p.get("interpolation", "Linear"), p.get("extension", "REPEAT"))
+    interpolation, extension = p.get("interpolation", "Linear"), p.get("extension", "REPEAT")
+    if p.get("tiles"):
+        rgba = _udim_lookup(ctx.textures, p["tiles"], uv, footprint, interpolation, extension)
+    else:
+        rgba = _textures.lookup(tex, uv, footprint, interpolation, extension)
     return np.ascontiguousarray(rgba[:, :3]), np.ascontiguousarray(rgba[:, 3])
+
+
+# Cycles' colour of a lookup outside every tile (kernel/svm/image.h:
+# TEX_IMAGE_MISSING_R, G, B, A)
+TEX_IMAGE_MISSING = (1.0, 0.0, 1.0, 1.0)
+
+
+def _udim_lookup(textures, tiles, uv, footprint, interpolation, extension) -> np.ndarray:
+    """(P,4) lookups of a UDIM image, tiles [[number, texture index], ...]:
+    as Cycles' svm_node_tex_image, the tile of (u, v) is
+    1001 + tx + 10 ty with tx, ty = int(u), int(v) (truncated towards 0),
+    valid for tx, ty >= 0 and tx < 10, and the tile's texture is looked up
+    at (u - tx, v - ty) with the node's extension; outside every tile:
+    TEX_IMAGE_MISSING. One lookup per tile present (a loop over tiles)."""
+    uv = np.asarray(uv, np.float32)
+    tx = np.trunc(uv[:, 0]).astype(np.int64)       # C's (int) cast
+    ty = np.trunc(uv[:, 1]).astype(np.int64)
+    number = np.where((tx >= 0) & (ty >= 0) & (tx < 10), 1001 + tx + 10 * ty, -1)
+    out = np.empty((uv.shape[0], 4), np.float32)
+    out[:] = TEX_IMAGE_MISSING
+    for tile, index in tiles:
+        rows = np.flatnonzero(number == int(tile))
+        if rows.size == 0:
+            continue
+        local = uv[rows] - np.stack([tx[rows], ty[rows]], 1).astype(np.float32)
+        out[rows] = _textures.lookup(textures[int(index)], local, None if footprint is None else footprint[rows],
+                                     interpolation, extension)
+    return out
 
 
 @_op("tex_checker", 2)

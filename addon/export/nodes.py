@@ -11,7 +11,8 @@ nodes (vectorised in the core, Cycles' semantics):
   Color Attribute, Attribute (geometry: a UV map or colour attribute by
   name), Geometry (Position, Normal, True Normal, Incoming), Value, RGB;
 - textures: Image Texture (flat projection; Linear/Closest; Repeat,
-  Extend, Clip, Mirror; sRGB / Non-Color / linear), Checker, Gradient;
+  Extend, Clip, Mirror; sRGB / Non-Color / linear; UDIM tiles read from
+  their files, TextureTable.tiles), Checker, Gradient;
 - converters and colour: Mapping, Math, Vector Math, Mix (float, vector,
   colour with the common blend modes), Color Ramp, RGB Curves,
   Separate/Combine XYZ and Color (RGB mode), Invert, Hue/Saturation/Value,
@@ -60,33 +61,81 @@ class TextureTable:
         if key in self.index_of:
             return self.index_of[key]
         w, h = image.size
-        channels = image.channels
-        if w * h == 0 or channels < 1:
+        if w * h == 0 or image.channels < 1:
             self.warnings.append(f"Image '{image.name}': no pixels (missing file?); rendered black")
             idx = None
         else:
-            px = np.empty(w * h * channels, np.float32)
-            image.pixels.foreach_get(px)
-            self.reads += 1
-            px = px.reshape(h, w, channels)
-            if channels == 4:
-                rgba = px  # no copy
-            else:
-                rgba = np.ones((h, w, 4), np.float32)
-                rgba[..., :3] = px[..., :3] if channels >= 3 else px[..., :1]
-                if channels == 2:
-                    rgba[..., 3] = px[..., 1]
-            space = image.colorspace_settings.name
-            # 8-bit sRGB: interpolated encoded, converted after the lookup (as Cycles)
-            srgb = space in _SRGB_SPACES and not image.is_float
-            if space in _SRGB_SPACES and image.is_float:
-                rgba[..., :3] = srgb_to_linear(rgba[..., :3])
-            elif space not in _LINEAR_SPACES and space not in _SRGB_SPACES:
-                self.warnings.append(f"Image '{image.name}': colour space '{space}' is read as linear")
-            idx = len(self.textures)
-            self.textures.append(ImageTexture(image.name, rgba, srgb))
+            idx = self._add(image.name, image, image)
         self.index_of[key] = idx
         return idx
+
+    def _add(self, name, pixels_of, settings_of) -> int:
+        """Read ``pixels_of``'s pixels (its colour space: ``settings_of``'s)
+        into a new texture; its index."""
+        w, h = pixels_of.size
+        channels = pixels_of.channels
+        px = np.empty(w * h * channels, np.float32)
+        pixels_of.pixels.foreach_get(px)
+        self.reads += 1
+        px = px.reshape(h, w, channels)
+        if channels == 4:
+            rgba = px  # no copy
+        else:
+            rgba = np.ones((h, w, 4), np.float32)
+            rgba[..., :3] = px[..., :3] if channels >= 3 else px[..., :1]
+            if channels == 2:
+                rgba[..., 3] = px[..., 1]
+        space = settings_of.colorspace_settings.name
+        # 8-bit sRGB: interpolated encoded, converted after the lookup (as Cycles)
+        srgb = space in _SRGB_SPACES and not pixels_of.is_float
+        if space in _SRGB_SPACES and pixels_of.is_float:
+            rgba[..., :3] = srgb_to_linear(rgba[..., :3])
+        elif space not in _LINEAR_SPACES and space not in _SRGB_SPACES:
+            self.warnings.append(f"Image '{settings_of.name}': colour space '{space}' is read as linear")
+        self.textures.append(ImageTexture(name, rgba, srgb))
+        return len(self.textures) - 1
+
+    def tiles(self, image):
+        """[[tile number, texture index], ...] of a UDIM image, each tile read
+        once from its file (the image's path with <UDIM> -> 1001..., or
+        <UVTILE> -> u1_v1...; loaded as a plain image and read in the UDIM
+        image's colour space), or (None, reason) when its tiles' pixels
+        cannot be read (packed tiles, a missing file: Blender's Python API
+        gives only the first tile's pixels)."""
+        key = ("tiles", image.as_pointer())
+        if key in self.index_of:
+            return self.index_of[key]
+        import os
+
+        import bpy
+        result = None
+        if image.packed_file is not None or len(getattr(image, "packed_files", ())) > 0:
+            result = (None, "its tiles are packed")
+        path = bpy.path.abspath(image.filepath_raw or image.filepath, library=image.library)
+        if result is None and "<UDIM>" not in path and "<UVTILE>" not in path:
+            result = (None, f"its path '{image.filepath}' has no <UDIM> or <UVTILE> token")
+        if result is None:
+            table = []
+            for tile in image.tiles:
+                n = int(tile.number)
+                tu, tv = (n - 1001) % 10, (n - 1001) // 10
+                tile_path = path.replace("<UDIM>", str(n)).replace("<UVTILE>", f"u{tu + 1}_v{tv + 1}")
+                if not os.path.exists(tile_path):
+                    result = (None, f"tile {n}'s file '{tile_path}' is missing")
+                    break
+                loaded = bpy.data.images.load(tile_path, check_existing=False)
+                try:
+                    loaded.colorspace_settings.name = image.colorspace_settings.name
+                    if loaded.size[0] * loaded.size[1] == 0:
+                        result = (None, f"tile {n}'s file '{tile_path}' has no pixels")
+                        break
+                    table.append([n, self._add(f"{image.name}.{n}", loaded, image)])
+                finally:
+                    bpy.data.images.remove(loaded)
+            if result is None:
+                result = (table, None)
+        self.index_of[key] = result
+        return result
 
 
 def _linked(socket):
@@ -378,8 +427,12 @@ class ProgramBuilder:
             # (image_texture with no slot returns (0,0,0,1)); use black.
             self.problems.append(f"Image Texture '{node.name}' has no image; rendered black")
             return self.emit("const", [[0.0, 0.0, 0.0]]) if name == "Color" else self.emit("const", [[1.0]])
+        tiles = None
         if image.source == 'TILED':
-            self.problems.append(f"UDIM image '{image.name}' of {node.name} is not supported: the first tile is used")
+            tiles, why = self.textures.tiles(image)
+            if tiles is None:
+                self.problems.append(f"UDIM image '{image.name}' of {node.name}: only the first tile is "
+                                     f"rendered ({why})")
         if node.projection != 'FLAT':
             self.problems.append(f"projection {node.projection} of {node.name} is not supported (flat)")
         idx = self.textures.index(image)
@@ -392,9 +445,11 @@ class ProgramBuilder:
         vec = self.vector_or(node, "Vector", "uv:")
         self.texture_ids.add(idx)
         fp_attr = self._coordinate_source(node.inputs.get("Vector"))
-        reg = self.emit("tex_image", [vec], {"texture": idx, "interpolation": interp,
-                                             "extension": node.extension, "footprint_attr": fp_attr},
-                        varying=True)
+        params = {"texture": idx, "interpolation": interp, "extension": node.extension, "footprint_attr": fp_attr}
+        if tiles:
+            params["tiles"] = tiles
+            self.texture_ids.update(t for _, t in tiles)
+        reg = self.emit("tex_image", [vec], params, varying=True)
         return reg if name == "Color" else reg + 1
 
     def _coordinate_source(self, sock):

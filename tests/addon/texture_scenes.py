@@ -22,6 +22,9 @@ suns (angle 0) so that direct light is exact in both renderers:
   natively: baked through Cycles by the add-on);
 - ``default``: a material-less cube on a material-less floor under a
   uniform world and a 5 degree sun (Blender's default surface).
+- ``udim``: a floor whose UVs span [0, 2]^2 under a UDIM image of tiles
+  1001, 1002 and 1011 (PNG files written at each build, ``udim_tiles``; a
+  4 x 4 two-colour checker of its own colours each); tile 1012 is missing.
 """
 
 from __future__ import annotations
@@ -37,7 +40,7 @@ from tools.bench.cycles_reference import cycles_settings as _cycles_settings
 from tools.bench.cycles_reference import diffuse_material
 
 KINDS = ("checker_srgb", "checker_linear", "mapping", "color_attr", "ramp", "normal_map", "bump",
-         "noise", "default")
+         "noise", "default", "udim")
 WIDTH, HEIGHT = 64, 48
 # Cycles samples per kind for the references (pixel-centre sampling: only
 # the world light of "default" is noisy)
@@ -345,6 +348,44 @@ def build_default():
     return scene
 
 
+UDIM_COLOURS = {1001: ((0.9, 0.1, 0.1), (0.9, 0.8, 0.2)), 1002: ((0.1, 0.8, 0.15), (0.2, 0.3, 0.3)),
+                1011: ((0.15, 0.2, 0.9), (0.8, 0.8, 0.8))}
+
+
+def udim_tiles(directory, n=4):
+    """Write tex.<tile>.png (8-bit, n x n: a checker of the tile's two
+    UDIM_COLOURS, the first at texel (0, 0)) into directory; the path with
+    Blender's <UDIM> token."""
+    i, j = np.meshgrid(np.arange(n), np.arange(n))
+    for tile, (a, b) in UDIM_COLOURS.items():
+        px = np.ones((n, n, 4), np.float32)
+        px[..., :3] = np.where(((i + j) % 2 == 0)[..., None], a, b)
+        tmp = bpy.data.images.new(f"tile{tile}", n, n, alpha=False)
+        tmp.pixels.foreach_set(px.ravel())
+        tmp.filepath_raw = os.path.join(directory, f"tex.{tile}.png")
+        tmp.file_format = "PNG"
+        tmp.save()
+        bpy.data.images.remove(tmp)
+    return os.path.join(directory, "tex.<UDIM>.png")
+
+
+def build_udim():
+    import tempfile
+    scene = _scene()
+    path = udim_tiles(tempfile.mkdtemp(prefix="lc-udim-"))
+    image = bpy.data.images.load(path.replace("<UDIM>", "1001"))
+    image.name = "Tiles"
+    image.source = "TILED"          # (Blender finds the other tiles' files)
+    mat, nt, bsdf = _node_material("Tiled")
+    tex = _image_node(nt, image, "Closest")
+    nt.links.new(tex.outputs["Color"], bsdf.inputs["Color"])
+    ob = _grid("Floor", 1, 1, 4.4, 4.4, uv_scale=2.0)
+    ob.data.materials.append(mat)
+    _camera(scene, (0.0, -4.6, 4.2), (0.0, 0.3, 0.0))
+    _sun(scene, "Sun", 55, -60, 3.0)
+    return scene
+
+
 BUILDERS = {
     "checker_srgb": lambda: build_checker(False),
     "checker_linear": lambda: build_checker(True),
@@ -355,6 +396,7 @@ BUILDERS = {
     "bump": build_bump,
     "noise": build_noise,
     "default": build_default,
+    "udim": build_udim,
 }
 
 
