@@ -299,7 +299,11 @@ class ProgramBuilder:
     # shaders ------------------------------------------------------------------
     def _n_ShaderNodeBsdfPrincipled(self, node, sock, name, feeds):
         f, v = 'float', 'vector'
-        for key in ("Coat Weight", "Sheen Weight", "Subsurface Weight", "Thin Film Thickness"):
+        # (each changes Cycles' image when linked or above 0; Anisotropic: the
+        # GGX lobes stay isotropic; Diffuse Roughness: the base stays Lambert,
+        # where Cycles turns it Oren-Nayar)
+        for key in ("Coat Weight", "Sheen Weight", "Subsurface Weight", "Thin Film Thickness", "Anisotropic",
+                    "Diffuse Roughness"):
             s = node.inputs.get(key)
             if s is not None and (s.is_linked or s.default_value > 0):
                 self.problems.append(f"'{key}' of {node.name} is not supported (ignored)")

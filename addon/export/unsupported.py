@@ -20,10 +20,11 @@ change a Cycles render are named:
   to its direct light only), Ray Visibility (Glossy / Transmission / Volume Scatter
   off; Diffuse off with indirect light on, as diffuse rays exist only then;
   Camera and Shadow are honoured), hair particle systems; lights: Ray
-  Visibility Camera on (Lightcuts never draws a light seen by the camera),
-  Transmission or Volume Scatter off (Diffuse and Glossy off are honoured,
-  for direct light; Cast Shadow is honoured, and Ray Visibility > Shadow of a
-  light changes nothing in Cycles either).
+  Visibility Volume Scatter off (Camera, Diffuse, Glossy and Transmission
+  are honoured: the shapes of area lights and of point and spot lights of
+  radius > 0 are drawn for the rays that see them, Diffuse and Glossy off
+  for direct light; Cast Shadow is honoured, and Ray Visibility > Shadow of
+  a light changes nothing in Cycles either).
 - materials: a Volume or Displacement input connected on the Material
   Output; the world: a Volume input connected.
 
@@ -74,7 +75,6 @@ _GEOMETRY_VISIBILITY = (
     ("visible_volume_scatter", "Volume Scatter", "it is rendered as usual"),
 )
 _LIGHT_VISIBILITY = (
-    ("visible_transmission", "Transmission", "it is rendered as usual"),
     ("visible_volume_scatter", "Volume Scatter", "it is rendered as usual"),
 )
 
@@ -175,13 +175,10 @@ def _object_settings(ob, indirect: bool, warnings):
         warnings.append(f"Object '{name}': light group '{group}': the light it emits is in the group's pass, "
                         "its emitting surface seen by the camera is not (it is in the Emission pass)")
     if is_light:
-        light = ob.data
-        # (area lights' shapes are drawn for the rays their Ray Visibility
-        # names: lightcuts_core.specular; round lights' spheres are not)
-        seen = light.type in ('POINT', 'SPOT') and light.shadow_soft_size > 0
-        if seen and getattr(ob, "visible_camera", False):
-            warnings.append(f"Light '{name}': Ray Visibility > Camera is on, but Lightcuts does not draw "
-                            "point and spot lights' spheres")
+        # (area lights' shapes and point and spot lights' spheres / disks are
+        # drawn for the rays their Ray Visibility names: lightcuts_core.specular,
+        # light_shapes; Transmission off hides them from refractions, and no
+        # light lights a transmission lobe in Lightcuts)
         flags = _LIGHT_VISIBILITY
     else:
         flags = _GEOMETRY_VISIBILITY

@@ -40,11 +40,6 @@ def _set_volume_visibility(scene):
     return ("Box", "Volume Scatter")
 
 
-def _set_light_transmission_visibility(scene):
-    bpy.data.objects["Light"].visible_transmission = False
-    return ("Light", "Transmission")
-
-
 def _set_glossy_visibility(scene):
     bpy.data.objects["Floor"].visible_glossy = False
     return ("Floor", "Glossy")
@@ -57,11 +52,20 @@ def _set_light_diffuse_visibility(scene):
     return ("Light", "Diffuse")
 
 
-def _set_light_seen(scene):
-    light = bpy.data.objects["Light"]
-    light.data.shadow_soft_size = 0.2
-    light.visible_camera = True
-    return ("Light", "Camera")
+def _principled(scene, name, key, value):
+    mat = bpy.data.materials.new(name)       # (a Principled BSDF at its defaults)
+    bsdf = next(n for n in mat.node_tree.nodes if n.bl_idname == "ShaderNodeBsdfPrincipled")
+    bsdf.inputs[key].default_value = value
+    bpy.data.objects["Box"].data.materials.append(mat)
+    return (f"Material '{name}'", f"'{key}'", bsdf.name, "not supported")
+
+
+def _set_principled_anisotropic(scene):
+    return _principled(scene, "Brushed", "Anisotropic", 0.6)
+
+
+def _set_principled_diffuse_roughness(scene):
+    return _principled(scene, "Clay", "Diffuse Roughness", 0.5)
 
 
 def _set_diffuse_visibility_indirect(scene):
@@ -168,7 +172,8 @@ def _set_shadow_catcher_pass(scene):
 
 KINDS = {f.__name__[5:]: f for f in (
     _set_catcher, _set_linking_indirect, _set_volume_visibility,
-    _set_light_transmission_visibility, _set_glossy_visibility, _set_light_diffuse_visibility, _set_light_seen,
+    _set_principled_anisotropic, _set_principled_diffuse_roughness,
+    _set_glossy_visibility, _set_light_diffuse_visibility,
     _set_diffuse_visibility_indirect, _set_object_light_group, _set_view_layer_light_groups, _set_rolling_shutter,
     _set_deform_blur_off,
     _set_dof_ratio, _set_collection_indirect_only, _set_volume_material, _set_world_volume,
@@ -182,7 +187,9 @@ def test_plain_scene_has_no_warnings(empty_scene):
 
 def test_honoured_settings_give_no_warning(empty_scene):
     """Ray Visibility Camera / Shadow of objects, Shadow of lights, light
-    and shadow linking of lights are honoured (lightcuts_core.lightsets)."""
+    and shadow linking of lights are honoured (lightcuts_core.lightsets);
+    a light's Camera and Transmission (its shape drawn for the rays that
+    see it: lightcuts_core.light_shapes); a Principled BSDF at its defaults."""
     basic_scene(empty_scene)
     box, light = bpy.data.objects["Box"], bpy.data.objects["Light"]
     box.visible_camera = False
@@ -190,6 +197,11 @@ def test_honoured_settings_give_no_warning(empty_scene):
     light.visible_shadow = False
     light.visible_diffuse = False
     light.visible_glossy = False
+    light.data.shadow_soft_size = 0.2
+    light.data.use_soft_falloff = False      # (its near field: named by the light export)
+    light.visible_camera = True
+    light.visible_transmission = False
+    bpy.data.objects["Box"].data.materials.append(bpy.data.materials.new("Plain"))
     light.light_linking.receiver_collection = _collection(empty_scene, "Receivers", box)
     light.light_linking.blocker_collection = _collection(empty_scene, "Blockers")
     bpy.ops.scene.view_layer_add_lightgroup(name="Key")
