@@ -25,7 +25,10 @@ CutResults stream back and are written as with local worker processes
 (progress per tile). Cancel (Esc, Ctrl-C) cancels every future; tiles still
 running CANCEL_GRACE seconds later have their workers restarted (Dask
 cannot stop a running task), so no worker stays busy. A worker lost
-mid-render: Dask re-runs its tiles on the others. The image equals the
+mid-render: Dask re-runs its tiles on the others; if the workers that
+died held every copy of the set-up (the others had not copied it yet, or
+all died), Dask forgets it and cancels the tiles needing it, so the render
+scatters it again (at most SETUP_RESCATTERS times) and re-runs them. The image equals the
 local render's bit for bit: the same tiles through the same code
 (workers.shade_tile) with the same inputs.
 
@@ -57,6 +60,7 @@ TILES_PER_THREAD = 2     # tiles in flight per worker thread (one running, one w
 POLL_SECONDS = 0.1       # the render loop checks cancel at least this often
 CANCEL_GRACE = 1.0       # after cancel, seconds running tiles may take before their workers are restarted
 NO_WORKERS_TIMEOUT = 60.0  # seconds without any worker before a render gives up (ClusterError)
+SETUP_RESCATTERS = 3     # times a render scatters its set-up again after the workers holding it died
 CONNECT_TIMEOUT = 30.0   # seconds to reach a scheduler
 FRAMES_PER_THREAD = 2    # frames in flight per worker thread (render_frames)
 
@@ -278,6 +282,7 @@ class ClusterStats:
     scatter_seconds: float = 0.0
     cancel_seconds: float = 0.0
     workers_restarted: int = 0
+    setup_rescatters: int = 0
     frames: int = 0
     grids: int = 0
     cancelled: bool = False
@@ -318,13 +323,27 @@ class ClusterPool:
         pending: dict = {}     # future -> tile index
         prefix = f"lightcuts-tile-{uuid.uuid4().hex[:12]}-"
         t0 = time.perf_counter()
-        try:
-            # One copy from the client; the workers replicate it among themselves.
-            [setup_future] = client.scatter([setup], broadcast=True, hash=False)
-        except Exception as exc:
-            raise ClusterError(f"the set-up could not be scattered to the cluster {self.scheduler}: "
-                               f"{type(exc).__name__}: {exc}") from exc
+
+        def scatter():
+            try:
+                # One copy from the client; the workers replicate it among themselves.
+                [future] = client.scatter([setup], broadcast=True, hash=False)
+            except Exception as exc:
+                raise ClusterError(f"the set-up could not be scattered to the cluster {self.scheduler}: "
+                                   f"{type(exc).__name__}: {exc}") from exc
+            return future
+
+        setup_future = scatter()
         self.stats = ClusterStats(setup_bytes=int(setup.nbytes()), scatter_seconds=time.perf_counter() - t0)
+        rescatters = 0
+        setup_version: dict = {}   # future -> the scatter (0, 1, ...) its set-up came from
+
+        def submit(i: int, attempt: int):
+            key = prefix + str(i) + (f"-r{attempt}" if attempt else "")
+            f = client.submit(_tile_task, setup_future.key, setup_future, tasks(i), key=key, pure=False)
+            pending[f] = i
+            setup_version[f] = attempt
+            completed.add(f)
         completed = distributed.as_completed()
         next_tile = 0
         threads, threads_checked = 0, 0.0
@@ -343,19 +362,30 @@ class ClusterPool:
                             raise ClusterError(f"the cluster {self.scheduler} has had no worker for "
                                                f"{NO_WORKERS_TIMEOUT:.0f} s")
                 while next_tile < n_tiles and len(pending) < TILES_PER_THREAD * max(threads, 1):
-                    f = client.submit(_tile_task, setup_future.key, setup_future, tasks(next_tile),
-                                      key=prefix + str(next_tile), pure=False)
-                    pending[f] = next_tile
-                    completed.add(f)
+                    submit(next_tile, rescatters)
                     next_tile += 1
                 if not pending:
                     return []
                 batch = completed.next_batch(block=False) if completed.has_ready() else []
                 for f in batch:
                     i = pending.pop(f)
+                    version = setup_version.pop(f)
                     try:
                         result, cpu, embree, rays = f.result()
                     except Exception as exc:
+                        if _setup_lost(exc) and rescatters < SETUP_RESCATTERS:
+                            # Every worker that held the set-up died before the
+                            # others had copied it (Dask forgets the scattered
+                            # data and cancels the tiles that need it): scatter
+                            # it again and re-run the tile; the other tiles
+                            # waiting on the lost copy come back here too.
+                            if version == rescatters:
+                                rescatters += 1
+                                self.stats.setup_rescatters = rescatters
+                                client.cancel([setup_future], force=True)
+                                setup_future = scatter()
+                            submit(i, rescatters)
+                            continue
                         raise ClusterError(f"tile {i} failed on the cluster {self.scheduler}: "
                                            f"{type(exc).__name__}: {exc}") from exc
                     done.add(i)
@@ -382,6 +412,15 @@ class ClusterPool:
 
     def _cancel(self, futures, prefix: str) -> None:
         self.stats.add_cancel(cancel_futures(self.client, futures, prefix))
+
+
+def _setup_lost(exc: BaseException) -> bool:
+    """True for the error of a tile whose scattered set-up Dask lost (every
+    worker holding it died): Dask cancels the dependent tile ("already
+    forgotten") or reports its input lost."""
+    import concurrent.futures
+    return (isinstance(exc, concurrent.futures.CancelledError)
+            or type(exc).__name__ in ("FutureCancelledError", "CancelledError"))
 
 
 def cancel_futures(client, futures, prefix: str) -> dict:

@@ -228,3 +228,27 @@ def test_core_command_line_on_the_cluster(client, tmp_path, capsys):
     assert main(["render", path, "-o", str(tmp_path / "bad.exr"), "--scheduler", "nowhere", "--quiet"]) == 2
     assert "expected tcp://HOST:PORT or local:N" in capsys.readouterr().err
     assert not (tmp_path / "bad.exr").exists()
+
+
+def test_every_worker_killed_the_set_up_is_scattered_again(client, scene, tmp_path):
+    """Both workers die after the first tile: Dask loses the scattered
+    set-up and cancels the tiles that need it ("already forgotten"); the
+    render scatters it again to the restarted workers and finishes on the
+    cluster (no fall-back to threads), with the local image. (Last in the
+    file: the nannies may take minutes to bring both workers back here.)"""
+    settings = RenderSettings(tile_size=6, visibility_cache_dir=str(tmp_path), scheduler=SCHEDULER)
+    pids = _worker_pids(client)
+    killed = []
+
+    def progress(fraction, tile):
+        if not killed:
+            for pid in pids.values():
+                os.kill(pid, signal.SIGKILL)
+            killed.extend(pids)
+
+    res = Renderer(scene, threads=1).render(settings, progress=progress)
+    assert killed
+    assert not res.warnings, res.warnings
+    assert res.stats.tiles_done == res.stats.tiles == 48
+    _assert_same(res, _local(scene, settings))
+    assert not set(pids.values()) & set(_worker_pids(client).values())  # (they really died)
