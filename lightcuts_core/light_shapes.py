@@ -13,6 +13,14 @@ to the ray's origin (spot.h spot_light_sample_from_intersection:
 spot_light_attenuation(-D); none from inside the sphere). Lights are no
 occluders: a ray gathers every shape it crosses before its surface and goes
 on (as area lights', specular.area_radiance).
+
+A sun of angle > 0 is a disk of the sky seen by the rays that escape and
+that its Ray Visibility names (shade_background.h integrate_distant_lights,
+only with Multiple Importance on; measured: camera off by default, glossy
+on), of uniform radiance L = E / (pi sin^2(angle / 2)) within
+cos(angle / 2) of its direction (measured: 3 W/m^2 at 10 deg reads 125.71,
+at 4 deg 784.03, E / (pi sin^2) to 5 digits; the cap's irradiance at
+normal incidence pi sin^2(half) L is then E).
 """
 
 from __future__ import annotations
@@ -85,3 +93,17 @@ def sphere_radiance(scene, origin, direction, tmax, ray_kind) -> np.ndarray:
             out[a0:a1, ch] += np.bincount(ri, weights=w * scene.sphere_radiance[k, ch].astype(np.float64),
                                           minlength=a1 - a0)
     return out
+
+
+def sun_radiance(scene, direction, ray_kind) -> np.ndarray:
+    """(R,3) float64 radiance of the suns' disks seen along R escaping rays
+    (direction (R,3) unit; ray_kind (R,) AREA_* bits): the sum over the
+    suns with dot(d, sun) >= cos_half whose visibility includes the ray's."""
+    n_rays = direction.shape[0]
+    out = np.zeros((n_rays, 3))
+    sun = getattr(scene, "sun_direction", None)
+    if sun is None or sun.shape[0] == 0 or n_rays == 0:
+        return out
+    cos = direction.astype(np.float64) @ sun.astype(np.float64).T                  # (R, Nu)
+    seen = (cos >= scene.sun_cos_half[None, :]) & ((scene.sun_visibility[None, :] & ray_kind[:, None]) != 0)
+    return seen.astype(np.float64) @ scene.sun_radiance.astype(np.float64)

@@ -149,6 +149,16 @@ _OPTIONAL_SPHERE_ARRAYS = {
     "sphere_spot_cos_half": (np.float32, ("Ns",)),
     "sphere_spot_blend": (np.float32, ("Ns",)),
 }
+# Suns' disks seen by rays that escape (lightcuts_core.light_shapes), added
+# within version 1; absent = none. Nu rows: the unit direction towards the
+# sun, the cosine of its half angle, its radiance (uniform over the disk) and
+# the AREA_* bits of the rays that see it.
+_OPTIONAL_SUN_ARRAYS = {
+    "sun_direction": (np.float32, ("Nu", 3)),
+    "sun_cos_half": (np.float32, ("Nu",)),
+    "sun_radiance": (np.float32, ("Nu", 3)),
+    "sun_visibility": (np.int32, ("Nu",)),
+}
 # The solid angle (sr) each directional light stands for (a sky's or a wide
 # sun's sample; 0 = one exact direction), added within version 1: the Phong
 # lobes it lights are widened by it (shading.widened_exponent).
@@ -275,6 +285,11 @@ class Scene:
     sphere_spot_axis: np.ndarray | None = None      # (Ns,3) unit
     sphere_spot_cos_half: np.ndarray | None = None  # (Ns,) < -1: a point light
     sphere_spot_blend: np.ndarray | None = None     # (Ns,)
+    # Suns' disks seen by escaping rays (_OPTIONAL_SUN_ARRAYS).
+    sun_direction: np.ndarray | None = None         # (Nu,3) unit, towards the sun
+    sun_cos_half: np.ndarray | None = None          # (Nu,)
+    sun_radiance: np.ndarray | None = None          # (Nu,3)
+    sun_visibility: np.ndarray | None = None        # (Nu,) AREA_* bits
     directional_solid_angle: np.ndarray | None = None  # (Nd,) sr; None = 0
     # Light sets (lightsets.py: light linking, shadow linking, Ray
     # Visibility, light groups); None = one plain set of every light.
@@ -372,7 +387,8 @@ class Scene:
             if not np.all(np.isfinite(arr)):
                 raise SceneError(f"{name}: non-finite value (NaN or inf)")
             setattr(self, name, arr)
-        for group, first in ((_OPTIONAL_AREA_ARRAYS, "area_center"), (_OPTIONAL_SPHERE_ARRAYS, "sphere_center")):
+        for group, first in ((_OPTIONAL_AREA_ARRAYS, "area_center"), (_OPTIONAL_SPHERE_ARRAYS, "sphere_center"),
+                             (_OPTIONAL_SUN_ARRAYS, "sun_direction")):
             self._validate_shape_arrays(group, first)
         n_dir = self.directional_direction.shape[0]
         for name, fill in _OPTIONAL_DIRECTIONAL.items():
@@ -394,6 +410,8 @@ class Scene:
             raise SceneError("sphere_radiance: negative values are not allowed")
         if np.any(self.sphere_radius <= 0):
             raise SceneError("sphere_radius: must be > 0")
+        if np.any(self.sun_radiance < 0):
+            raise SceneError("sun_radiance: negative values are not allowed")
         if np.any((self.mat_alpha < 0) | (self.mat_alpha > 1)):
             raise SceneError("mat_alpha: must lie in [0, 1]")
         if np.any(self.mat_ior < 1):
@@ -699,7 +717,7 @@ def save_scene(path: str | os.PathLike, scene: Scene) -> None:
         raise SceneError("ies_omni: scenes with IES profiles cannot be saved as .npz yet")
     data = {name: getattr(scene, name)
             for name in list(_ARRAY_FIELDS) + list(_OPTIONAL_MATERIAL_ARRAYS) + list(_OPTIONAL_AREA_ARRAYS)
-            + list(_OPTIONAL_SPHERE_ARRAYS) + list(_OPTIONAL_DIRECTIONAL)}
+            + list(_OPTIONAL_SPHERE_ARRAYS) + list(_OPTIONAL_SUN_ARRAYS) + list(_OPTIONAL_DIRECTIONAL)}
     for name in list(_SCALAR_FIELDS) + list(_OPTIONAL_SCALARS):
         data[name] = np.asarray(getattr(scene, name))
     for name in _OPTIONAL_CAMERA_MATRICES:
@@ -821,7 +839,7 @@ def _load_checked(path) -> Scene:
         for name, default in _OPTIONAL_SCALARS.items():
             kwargs[name] = npz[name].item() if name in npz.files else default
         for name in list(_OPTIONAL_MATERIAL_ARRAYS) + list(_OPTIONAL_CAMERA_MATRICES) + list(_OPTIONAL_AREA_ARRAYS) \
-                + list(_OPTIONAL_SPHERE_ARRAYS) + list(_OPTIONAL_DIRECTIONAL):
+                + list(_OPTIONAL_SPHERE_ARRAYS) + list(_OPTIONAL_SUN_ARRAYS) + list(_OPTIONAL_DIRECTIONAL):
             if name in npz.files:
                 kwargs[name] = npz[name]
         kwargs["mat_names"] = tuple(str(s) for s in npz["mat_names"]) if "mat_names" in npz.files else ()

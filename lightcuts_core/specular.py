@@ -38,6 +38,7 @@ and transmission rays): a ray crossing a light's front face before its
 surface gathers beta x the light's radiance and goes on (lights are no
 occluders, as Cycles' shade_light advances the ray beyond them); so do
 point and spot lights' spheres or disks (Scene.sphere_*, light_shapes.py).
+Rays that escape see the suns' disks their visibility names (Scene.sun_*).
 
 Rays that miss see the world background (``Scene.world_color``); a camera
 ray's background seen through alpha-cut surfaces alone keeps the pixel
@@ -54,7 +55,7 @@ import dataclasses
 
 import numpy as np
 
-from .light_shapes import sphere_radiance
+from .light_shapes import sphere_radiance, sun_radiance
 from .scene import AREA_CAMERA, AREA_GLOSSY, AREA_TRANSMISSION
 from .shading import ShadingPoints, luminance
 from .surface import SurfaceSample
@@ -301,6 +302,7 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
         if missed.any():
             m = np.flatnonzero(missed)
             np.add.at(background, sample[m], beta[m] * world)
+            np.add.at(emission, sample[m], beta[m] * sun_radiance(scene, dirn[m], kind[m]))   # suns' disks
             s = m[straight[m]]
             np.add.at(escaped, sample[s], beta[s].mean(1))
         hit, points, surf = surface_points(scene, tri_normal_geo, org, dirn, hits)

@@ -232,6 +232,7 @@ def export_lights(depsgraph, light_budget: int, seed: int):
     areas = []         # dicts
     shapes = []        # dicts (_sphere_shape): point / spot lights' seen shapes
     suns = []          # dicts
+    sun_disks = []     # dicts: suns' disks seen by escaping rays
     for inst in depsgraph.object_instances:
         ob = inst.object
         if ob is None or ob.type != "LIGHT":
@@ -340,6 +341,11 @@ def export_lights(depsgraph, light_budget: int, seed: int):
             irradiance = colour * power
             if not normalize and angle > 0:
                 irradiance = irradiance * math.pi * math.sin(half) ** 2
+            if angle > 0 and getattr(getattr(light, "cycles", None), "use_multiple_importance_sampling", True):
+                # its disk, seen by escaping rays (Scene.sun_*): L = E / (pi sin^2(half))
+                sun_disks.append(dict(direction=direction, cos_half=math.cos(half),
+                                      radiance=irradiance / (math.pi * math.sin(half) ** 2),
+                                      visibility=_seen_by(ob, light)))
             if angle > 0:
                 irradiance = irradiance / (0.5 * (1.0 + math.cos(half)))   # 1/mean(cos) over the cap
             suns.append(dict(name=name, direction=direction, angle=angle, irradiance=irradiance, key=key))
@@ -418,6 +424,10 @@ def export_lights(depsgraph, light_budget: int, seed: int):
         for field in shapes[0]:
             arrays["sphere_" + field] = np.asarray([sh[field] for sh in shapes],
                                                    np.int32 if field in ("disk", "visibility") else np.float32)
+    if sun_disks:
+        for field in sun_disks[0]:
+            arrays["sun_" + field] = np.asarray([d[field] for d in sun_disks],
+                                                np.int32 if field == "visibility" else np.float32)
     if suns:
         parts = []
         solid_angles = []

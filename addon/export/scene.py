@@ -136,7 +136,7 @@ def _export_scene(depsgraph, settings, width, height, warnings, camera_object=No
     for name in LIGHT_GROUPS["oriented"]:
         fields[name] = np.concatenate([lights_or[name], emitters[name]]).astype(np.float32)
     # area lights' shapes, seen by specular rays (lightcuts_core.specular)
-    fields.update({k: v for k, v in light_arrays.items() if k.startswith(("area_", "sphere_"))})
+    fields.update({k: v for k, v in light_arrays.items() if k.startswith(("area_", "sphere_", "sun_"))})
     lights_dir = _light_arrays(light_arrays, LIGHT_GROUPS["directional"])
     world_dir = _light_arrays(world_arrays, LIGHT_GROUPS["directional"])
     for name in LIGHT_GROUPS["directional"]:

@@ -29,6 +29,9 @@ Kinds:
   a blue gradient sky, a bright warm glow, a dark ground; an Environment
   Texture of a packed float image) on a floor to the horizon (the camera
   sees no background: the core's is the map's mean), no sun.
+- ``sun_mirror``: a mirror lying on the floor before the boxes reflecting
+  a sun of angle 8 deg (its disk seen by glossy rays, as Cycles' defaults),
+  no back wall.
 """
 
 from __future__ import annotations
@@ -43,7 +46,7 @@ import matched_scenes as ms
 from tools.bench.cycles_reference import cycles_settings as _cycles_settings
 
 KINDS = ("glass_sphere", "glass_pane", "mirror", "metal", "leaf", "screen", "glossy_sky", "leaf_texture",
-         "sphere_mirror", "glossy_env")
+         "sphere_mirror", "glossy_env", "sun_mirror")
 WIDTH, HEIGHT = 80, 60
 BOUNCES = dict(max_bounces=8, glossy_bounces=4, transmission_bounces=8, transparent_max_bounces=8)
 
@@ -190,7 +193,7 @@ def build_scene(kind: str):
         raise ValueError(f"kind: expected one of {KINDS}, got {kind!r}")
     scene = ms._base_scene()
     scene.render.resolution_x, scene.render.resolution_y = WIDTH, HEIGHT
-    if kind not in ("glossy_sky", "glossy_env"):
+    if kind not in ("glossy_sky", "glossy_env", "sun_mirror"):
         _surroundings(scene)
     if kind == "glass_sphere":
         glass = _material("Glass", "ShaderNodeBsdfGlass", Color=(1.0, 1.0, 1.0), Roughness=0.0, IOR=1.45)
@@ -240,6 +243,14 @@ def build_scene(kind: str):
         bg.inputs["Strength"].default_value = 1.0
         sun = ms._light(scene, "Sun", "SUN", (0, 0, 5), 3.0, angle=math.radians(5.0))
         sun.rotation_euler = (math.radians(40), 0.0, math.radians(-150))
+    elif kind == "sun_mirror":
+        mirror = _material("Mirror", "ShaderNodeBsdfGlossy", Color=(0.9, 0.9, 0.9), Roughness=0.0)
+        _quad(scene, "FloorMirror", [(-1.5, -2.6, 0.005), (1.5, -2.6, 0.005), (1.5, -1.1, 0.005),
+                                     (-1.5, -1.1, 0.005)], mirror)
+        sun = ms._light(scene, "Sun", "SUN", (0, 0, 5), 2.0, colour=(1.0, 0.95, 0.85), angle=math.radians(8.0))
+        el = math.radians(46.0)
+        to_sun = Vector((-0.15, math.cos(el), math.sin(el))).normalized()
+        sun.rotation_euler = (-to_sun).to_track_quat("-Z", "Y").to_euler()
     elif kind == "glossy_env":
         cube = _material("Glossy", "ShaderNodeBsdfPrincipled", **{"Base Color": (0.5, 0.15, 0.1),
                                                                   "Roughness": 0.3})

@@ -16,6 +16,8 @@ luminance exceeds 1% of the mean:
   angle each stands for, lightcuts_core/envmap.envmap_lights);
 - sphere_mirror: the mirror's images of a point light's disk and a spot's
   sphere within 3% over their pixels (test_sphere_lights_seen_in_mirror);
+- sun_mirror: a floor mirror's image of an 8 deg sun's disk within 3% over
+  its pixels (test_sun_disk_seen_in_mirror);
 - glossy_sky, no blotches: the largest relative error of a 4x4 block's
   summed luminance <= 5% (the Principled specular layer a GGX lobe as
   Cycles shades it, lightcuts_core/microfacet.py: 13.45% as one Phong lobe,
@@ -152,3 +154,29 @@ def test_sphere_lights_seen_in_mirror(addon, tmp_path):
     from tools.bench.cycles_reference import read_rgb
     hidden = read_rgb(bpy.context.scene.render.filepath) @ LUMINANCE
     assert 10 <= (shapes & (hidden < 5.0)).sum() < shapes.sum()     # the bulb's image only
+
+
+def test_sun_disk_seen_in_mirror(addon, tmp_path):
+    """sun_mirror: a floor mirror shows the disk of a sun of angle 8 deg at
+    Cycles' radiance, E / (pi sin^2(4 deg)) x the mirror's colour, within 3%
+    over its pixels (reference luminance > 10, about 120 px), the same
+    pixels lit; with the sun's Ray Visibility > Glossy off it is gone, as in
+    Cycles (the test can fail)."""
+    ref = _reference("sun_mirror")
+    img, last = render_lightcuts("sun_mirror", tmp_path, addon)
+    y, yr = img @ LUMINANCE, ref @ LUMINANCE
+    disk = yr > 10.0
+    rel = np.abs(y[disk] - yr[disk]) / yr[disk]
+    print(f"sun_mirror disk: {disk.sum()} px, mean |rel err| {100 * rel.mean():.3f}%, max {100 * rel.max():.2f}%, "
+          f"lit by Lightcuts {(y > 10.0).sum()} px")
+    assert disk.sum() >= 80
+    assert rel.mean() <= 0.03, rel.mean()
+    assert ((y > 10.0) == disk).mean() > 0.998
+    assert last["scene"].sun_direction.shape[0] == 1
+    bpy.data.objects["Sun"].visible_glossy = False
+    bpy.ops.render.render(write_still=True)
+    engine = importlib.import_module(addon.__name__ + ".engine")
+    assert engine.LAST_RENDER.get("error") is None
+    from tools.bench.cycles_reference import read_rgb
+    hidden = read_rgb(bpy.context.scene.render.filepath) @ LUMINANCE
+    assert (hidden[disk] < 5.0).all()

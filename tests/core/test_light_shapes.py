@@ -140,3 +140,47 @@ def test_mirror_shows_sphere_light(tmp_path):
                                                                         (seen.sum(), 3)), rtol=1e-5)
     lc = render(back, reference=False, error=0.0)
     np.testing.assert_allclose(lc.radiance, mirrored.radiance, rtol=2e-5, atol=1e-8)
+
+
+def test_sun_disk_seen_by_escaping_rays():
+    """sun_radiance: the disks' radiance within cos_half of each sun's
+    direction for the rays its visibility names, summed over suns."""
+    from lightcuts_core.light_shapes import sun_radiance
+
+    class Suns:
+        sun_direction = np.float32([[0, 0, 1], [0, 1, 0]])
+        sun_cos_half = np.float32([math.cos(math.radians(5)), math.cos(math.radians(2))])
+        sun_radiance = np.float32([[10, 20, 30], [1, 1, 1]])
+        sun_visibility = np.int32([AREA_GLOSSY, AREA_CAMERA | AREA_GLOSSY])
+
+    angles = np.radians([0.0, 4.9, 5.1, 30.0])
+    d = np.stack([np.sin(angles), np.zeros(4), np.cos(angles)], 1).astype(np.float32)
+    got = sun_radiance(Suns, d, np.full(4, AREA_GLOSSY, np.int32))
+    np.testing.assert_allclose(got, [[10, 20, 30], [10, 20, 30], [0, 0, 0], [0, 0, 0]])
+    assert sun_radiance(Suns, d, np.full(4, AREA_CAMERA, np.int32)).max() == 0
+    both = sun_radiance(Suns, np.float32([[0, 1, 0], [0, 0.9999, 0.0141]]), np.int32([AREA_CAMERA, AREA_TRANSMISSION]))
+    np.testing.assert_allclose(both, [[1, 1, 1], [0, 0, 0]])
+
+
+def test_mirror_shows_sun_disk():
+    """A floor mirror under a camera looking down reflects a sun's disk:
+    0.9 x its radiance where the reflected ray is within the half angle;
+    Lightcuts at error 0 equals the reference."""
+    mirror = (quad((0, 0, 0), (4, 0, 0), (0, 4, 0)), 0)
+    mats = [dict(specular=0.9, exponent=1e4)]
+    el = math.radians(50)
+    to_sun = np.float32([0, math.cos(el), math.sin(el)])
+    lights = dict(directional_direction=to_sun[None], directional_irradiance=np.float32([[1, 1, 1]]),
+                  sun_direction=to_sun[None], sun_cos_half=np.float32([math.cos(math.radians(6))]),
+                  sun_radiance=np.float32([[7, 6, 5]]), sun_visibility=np.int32([AREA_GLOSSY]))
+    cam = look_at((0, -2.0, 2.0 * math.tan(el)), (0, 0, 0))        # its centre ray reflects towards the sun
+    scene = make_scene([mirror], mats, cam, **lights)
+    res = render(scene)
+    seen = res.emission.max(-1) > 0
+    assert seen.sum() > 20
+    np.testing.assert_allclose(res.emission[seen], np.broadcast_to(0.9 * np.float32([7, 6, 5]), (seen.sum(), 3)),
+                               rtol=1e-5)
+    lc = render(scene, reference=False, error=0.0)
+    np.testing.assert_allclose(lc.radiance, res.radiance, rtol=2e-5, atol=1e-8)
+    scene.sun_visibility = np.int32([AREA_CAMERA])
+    assert render(scene.validate()).emission.max() == 0
