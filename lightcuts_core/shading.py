@@ -561,6 +561,27 @@ def bump_table(points: "ShadingPoints") -> np.ndarray:
     return t
 
 
+def _bump_diffuse_table(points: "ShadingPoints"):
+    """(P,8) float32 [rho_d / pi, 0, bump_table row] for _eval_mg_block when
+    at least half the batch is mapped (one 32-byte row gather per pair
+    instead of two 16-byte ones); None otherwise (cached on the batch)."""
+    if points.smooth_normal is None:
+        return None
+    bump = bump_table(points)
+    diffuse = _point_tables(points)[1]
+    cached = getattr(points, "_bump_dp", None)
+    if cached is not None and cached[0] is bump and cached[1] is diffuse:
+        return cached[2]
+    bump_rows(points, None)  # (sets the batch's _bumped_share)
+    table = None
+    if points._bumped_share >= 0.5:
+        table = np.empty((bump.shape[0], 8), np.float32)
+        table[:, 0:4] = diffuse
+        table[:, 4:8] = bump
+    points._bump_dp = (bump, diffuse, table)
+    return table
+
+
 def bump_rows(points: "ShadingPoints", point_idx):
     """The pairs whose point is bump- or normal-mapped (alpha^2 > 0 in
     bump_table): (sel, rows) with sel (S,) indices into the R pairs of
@@ -892,27 +913,38 @@ def _eval_mg_block(points, point_idx, fl, light_idx, mg, wi, dist):
     np.maximum(cos_i, 0, out=cos_i)
     # M * G in eval_mg's order of operations (the bounds' float32 margins
     # are proved for it): (rho_d / pi [+ lobe]) * cos_i * G
-    dp = diff_t if point_idx is None else np.take(diff_t, point_idx, axis=0)
+    bump_dp = _bump_diffuse_table(points)
+    if bump_dp is not None:
+        # one 32-byte row gather for the diffuse albedo and the bump row
+        bump_dp = bump_dp[sl] if point_idx is None else np.take(bump_dp, point_idx, axis=0)
+        dp = bump_dp[:, 0:4]
+    else:
+        dp = diff_t if point_idx is None else np.take(diff_t, point_idx, axis=0)
     gb = valid = None
-    if points.smooth_normal is not None and points.mapped.any():
+    if bump_dp is not None:
+        # (mostly mapped: the rows [s ns, alpha^2] came with dp)
+        gb, valid = bump_shadowing(bump_dp[:, 4:8], wx, wy, wz)
+    elif points.smooth_normal is not None and points.mapped.any():
         # Only the pairs whose point is mapped (bump_rows); the others' term is 1.
         sel, rows = bump_rows(points, sl if point_idx is None else point_idx)
         if rows is not None:
             if sel is None:
                 gb, valid = bump_shadowing(rows, wx, wy, wz)
-                dp = dp * gb[:, None]  # the diffuse lobe weighted by the bump shadowing term
             else:
                 gs, vs = bump_shadowing(rows, np.take(wx, sel), np.take(wy, sel), np.take(wz, sel))
                 gb = np.ones(wx.shape[0], np.float32)
                 valid = np.ones(wx.shape[0], np.float32)
                 gb[sel], valid[sel] = gs, vs
-                if point_idx is None:
-                    dp = dp.copy()  # (a view of the cached table)
-                dp[sel] *= gs[:, None]
-    for c in range(3):
-        np.multiply(dp[:, c], cos_i, out=mg[:, c])
+    if gb is None:
+        for c in range(3):
+            np.multiply(dp[:, c], cos_i, out=mg[:, c])
+    else:
+        # the diffuse lobe weighted by the bump shadowing term: (rho_d / pi * g_bump) * cos_i
+        for c in range(3):
+            m = np.multiply(dp[:, c], gb, out=mg[:, c])
+            m *= cos_i
     if glossy_t is not None:
-        _glossy_lobe(mg, geo, glossy_t, point_idx, dp, cos_i, wx, wy, wz, diffuse_only, valid)
+        _glossy_lobe(mg, geo, glossy_t, point_idx, dp, cos_i, wx, wy, wz, diffuse_only, valid, gb)
         if points.ggx_lobe is not None:
             _ggx_lobe(mg, geo, points, sl, point_idx, cos_i, wx, wy, wz, diffuse_only, valid)
     for c in range(3):
@@ -922,9 +954,10 @@ def _eval_mg_block(points, point_idx, fl, light_idx, mg, wi, dist):
     wi[:, 2] = wz
 
 
-def _glossy_lobe(mg, geo, glossy_t, point_idx, dp, cos_i, wx, wy, wz, diffuse_only, valid=None):
+def _glossy_lobe(mg, geo, glossy_t, point_idx, dp, cos_i, wx, wy, wz, diffuse_only, valid=None, gb=None):
     """mg rows of glossy points (but not diffuse_only, VPL rows: VPLs light
-    the diffuse lobe only) = (rho_d / pi + lobe) * cos_i."""
+    the diffuse lobe only) = (rho_d / pi [* g_bump] + lobe [* valid]) * cos_i
+    (gb (r,) or None: the bump shadowing term of the diffuse lobe)."""
     glossy = geo[:, 6] != 0
     if diffuse_only is not None:
         glossy &= ~diffuse_only
@@ -947,6 +980,8 @@ def _glossy_lobe(mg, geo, glossy_t, point_idx, dp, cos_i, wx, wy, wz, diffuse_on
     if valid is not None:
         lobe *= np.take(valid, gl)
     m = np.take(dp, gl, axis=0)
+    if gb is not None:
+        m *= np.take(gb, gl)[:, None]
     cos_g = np.take(cos_i, gl)
     for c in range(3):
         col = m[:, c]
