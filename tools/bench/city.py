@@ -1,0 +1,274 @@
+"""Memory and scale of a real scene: the night city (issue 16, item 4).
+
+    .venv/bin/python -m tools.bench.city [--workdir /tmp/lightcuts-city] [--scale 0.25]
+        [--max-cut 1000] [--error 0.02] [--threads 2] [--modes copies,shared] [--full-frame-max-cut 0]
+
+1. blend_scenes/make_city.py builds city.blend in --workdir when it is
+   missing (576 towers as linked duplicates of 8 meshes, 1,200 collection
+   instances of a street lamp: ~2.46M triangles in the world, ~71k lit
+   window triangles, 1920 x 1080).
+2. Export, in a Python of its own: the file opened through bpy, the
+   evaluated depsgraph exported by the add-on (addon/export/scene.py:
+   instances flattened to world-space triangles), saved as city.npz. Prints
+   the export time (the depsgraph's evaluation excluded), the scene's
+   triangles and lights, the arrays' bytes and the process's peak RSS.
+3. Render, in a Python of its own per mode, at --scale of 1920 x 1080 (the
+   same camera; 0.25: 480 x 270) with Lightcuts' defaults (block cuts, the
+   adaptive visibility grid, error --error, max cut --max-cut) in --threads
+   worker processes: "copies" pickles the set-up to every worker by value
+   (workers.SHARE_MEMORY False, as before), "shared" puts its large arrays
+   in one block of shared memory (shared_arrays.py). Prints the phases'
+   times (load, light tree, BVH, grid preprocess, tiles) and the peak
+   memory of the parent and of each worker, sampled every 0.2 s during the
+   render from /proc/PID/smaps_rollup (RSS and PSS: a page shared by k
+   processes counts 1/k in each one's PSS, so PSS adds up to what the
+   machine holds) and VmHWM (the kernel's peak RSS). Then each worker is
+   sent the set-up once more (WorkerPool.probe) and says how many of its
+   set-up bytes are views of the shared block and how many are private.
+4. --full-frame-max-cut M > 0: one more render at the full 1920 x 1080,
+   shared, with max cut M (a bounded-time run: its image is coarse; what it
+   shows is the per-pixel buffers' memory at the full size), the parent's
+   peak against the scaled run.
+
+Linux only (/proc). The figures are in docs/PERFORMANCE.md, "Memory and
+scale: the night city".
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import threading
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+MiB = float(1 << 20)
+
+
+def proc_memory(pid="self") -> dict:
+    """Bytes of a process: rss and pss (/proc/PID/smaps_rollup), hwm (VmHWM,
+    the peak RSS); {} when it cannot be read (the process is gone)."""
+    out = {}
+    try:
+        with open(f"/proc/{pid}/smaps_rollup") as f:
+            for line in f:
+                key, _, rest = line.partition(":")
+                if key in ("Rss", "Pss"):
+                    out[key.lower()] = int(rest.split()[0]) * 1024
+        with open(f"/proc/{pid}/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    out["hwm"] = int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        return {}
+    return out
+
+
+class MemoryPoller:
+    """Samples this process and the worker pool's processes every `period`
+    seconds in a thread; peak[pid] = {"rss", "pss", "hwm"} maxima."""
+
+    def __init__(self, period=0.2):
+        self.period, self.peak, self._stop = period, {}, threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def pids(self):
+        from lightcuts_core import workers
+        pool = workers._POOL
+        return [("parent", os.getpid())] + ([(f"worker {w.index}", w.proc.pid) for w in pool.workers]
+                                            if pool is not None else [])
+
+    def sample(self):
+        for name, pid in self.pids():
+            m = proc_memory(pid)
+            peak = self.peak.setdefault(name, {})
+            for k, v in m.items():
+                peak[k] = max(peak.get(k, 0), v)
+
+    def _run(self):
+        while not self._stop.wait(self.period):
+            self.sample()
+
+    def __enter__(self):
+        self.sample()
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        self._stop.set()
+        self._thread.join()
+        self.sample()
+
+
+def scene_bytes(scene) -> int:
+    import numpy as np
+    total = 0
+    for v in vars(scene).values():
+        if isinstance(v, np.ndarray):
+            total += v.nbytes
+        elif isinstance(v, dict):
+            total += sum(a.nbytes for a in v.values() if isinstance(a, np.ndarray))
+    return total
+
+
+# -- the steps, each in a Python of its own ---------------------------------
+
+def export_step(blend, npz):
+    """Open `blend` through bpy, export it with the add-on, save `npz`."""
+    t0 = time.perf_counter()
+    import bpy
+    import lightcuts_addon
+    from lightcuts_addon.export.scene import export_scene
+    from lightcuts_core.scene import save_scene
+    if not hasattr(bpy.types.Scene, "lightcuts"):
+        lightcuts_addon.register()
+    bpy.ops.wm.open_mainfile(filepath=blend)
+    t1 = time.perf_counter()
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    depsgraph.update()
+    t2 = time.perf_counter()
+    rss_before = proc_memory()["rss"]
+    result = export_scene(depsgraph, bpy.context.scene.lightcuts)
+    t3 = time.perf_counter()
+    scene = result.scene
+    save_scene(npz, scene)
+    t4 = time.perf_counter()
+    m = proc_memory()
+    print(json.dumps(dict(
+        step="export", open_s=t1 - t0, depsgraph_s=t2 - t1, export_s=t3 - t2, save_s=t4 - t3,
+        export_stats={k: v for k, v in result.stats.items() if isinstance(v, (int, float))},
+        triangles=int(scene.n_triangles), lights=int(scene.n_lights), omni=int(scene.n_omni),
+        oriented=int(scene.n_oriented), directional=int(scene.n_directional),
+        scene_bytes=scene_bytes(scene), tri_bytes=int(scene.tri_vertices.nbytes + scene.tri_normals.nbytes),
+        rss_before_export=rss_before, rss=m.get("rss", 0), hwm=m.get("hwm", 0),
+        width=int(scene.width), height=int(scene.height), warnings=len(result.warnings))))
+
+
+def render_step(npz, mode, scale, error, max_cut, threads):
+    """Render `npz` at `scale` in worker processes (mode "copies" or
+    "shared") and print its figures as one JSON line."""
+    t0 = time.perf_counter()
+    import dataclasses
+    from lightcuts_core import workers
+    from lightcuts_core.render import Renderer, RenderSettings
+    from lightcuts_core.scene import load_scene
+    workers.SHARE_MEMORY = mode == "shared"
+    scene = load_scene(npz)
+    if scale != 1.0:
+        scene = dataclasses.replace(scene, width=max(int(round(scene.width * scale)), 1),
+                                    height=max(int(round(scene.height * scale)), 1))
+    t_load = time.perf_counter() - t0
+    rss_loaded = proc_memory()["rss"]
+    settings = RenderSettings(error=error, max_cut=max_cut, threads=threads, processes=True)
+    t1 = time.perf_counter()
+    renderer = Renderer(scene, threads=threads)   # (the BVH and the light forest)
+    t_setup = time.perf_counter() - t1
+    workers.shared_pool(threads)                  # (started before the clock: Python, numpy, embreex imports)
+    with MemoryPoller() as poller:
+        t2 = time.perf_counter()
+        result = renderer.render(settings)
+        t_render = time.perf_counter() - t2
+    setup = renderer.light_setup(settings)
+    probe = workers.shared_pool(threads).probe(
+        workers.WorkerSetup(setup.scene, setup.forest, None, None, renderer.offset_scale))
+    s = result.stats
+    times = {k: v for k, v in s.as_dict().items() if k.startswith("time_")}
+    print(json.dumps(dict(
+        step="render", mode=mode, width=int(scene.width), height=int(scene.height), load_s=t_load,
+        renderer_s=t_setup, render_s=t_render, times=times, workers=s.workers, warnings=result.warnings,
+        cut_mean=s.cut_mean, shadow_rays_per_pixel=s.shadow_rays_per_pixel, lights=int(s.lights),
+        rss_loaded=rss_loaded, peak=poller.peak,
+        probe=[dict(pid=p[0], shared=p[1], private=p[2]) for p in probe],
+        setup_bytes=workers.WorkerSetup(setup.scene, setup.forest).nbytes(),
+        image_bytes=int(sum(a.nbytes for a in (result.radiance, result.alpha, result.cut_size,
+                                                   result.shadow_rays, result.error_bound, result.block_size,
+                                                   result.emission) if a is not None)))))
+
+
+def _run_step(args):
+    env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    proc = subprocess.run([sys.executable, "-m", "tools.bench.city"] + args, cwd=ROOT, env=env,
+                          capture_output=True, text=True)
+    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("{")]
+    if proc.returncode or not lines:
+        sys.stderr.write(proc.stdout[-4000:] + proc.stderr[-4000:])
+        raise SystemExit(f"step {args[0]} failed (exit {proc.returncode})")
+    return json.loads(lines[-1])
+
+
+def _mib(n):
+    return f"{n / MiB:,.0f} MiB"
+
+
+def print_render(r, out=sys.stdout):
+    t = r["times"]
+    print(f"\n## {r['mode']}: {r['width']}x{r['height']}, {r['workers']}, {r['lights']:,} lights, "
+          f"cut mean {r['cut_mean']:.1f}, {r['shadow_rays_per_pixel']:.1f} shadow rays/px", file=out)
+    if r["warnings"]:
+        print(f"warnings: {r['warnings']}", file=out)
+    print(f"load {r['load_s']:.1f} s | Renderer (BVH + light forest) {r['renderer_s']:.1f} s "
+          f"(bvh {t.get('time_bvh_build', 0):.1f}, tree {t.get('time_tree_build', 0):.1f}) | "
+          f"render() {r['render_s']:.1f} s: camera rays {t.get('time_camera_rays', 0):.1f}, "
+          f"grid preprocess {t.get('time_preprocess', 0):.1f}, total in stats {t.get('time_total', 0):.1f}",
+          file=out)
+    print(f"parent RSS after load {_mib(r['rss_loaded'])}; set-up arrays {_mib(r['setup_bytes'])}; "
+          f"images {_mib(r['image_bytes'])}", file=out)
+    total_pss = 0
+    for name, m in sorted(r["peak"].items()):
+        total_pss += m.get("pss", 0)
+        print(f"  {name:9s} peak RSS {_mib(m.get('rss', 0)):>10s}  peak PSS {_mib(m.get('pss', 0)):>10s}  "
+              f"VmHWM {_mib(m.get('hwm', 0)):>10s}", file=out)
+    print(f"  sum of the peak PSS {_mib(total_pss)}", file=out)
+    for p in r["probe"]:
+        print(f"  worker pid {p['pid']}: set-up arrays shared {_mib(p['shared'])}, private {_mib(p['private'])}",
+              file=out)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--workdir", default="/tmp/lightcuts-city")
+    parser.add_argument("--scale", type=float, default=0.25)
+    parser.add_argument("--error", type=float, default=0.02)
+    parser.add_argument("--max-cut", type=int, default=1000)
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--modes", default="copies,shared")
+    parser.add_argument("--full-frame-max-cut", type=int, default=0)
+    parser.add_argument("--export", nargs=2, metavar=("BLEND", "NPZ"), help=argparse.SUPPRESS)
+    parser.add_argument("--render", nargs=2, metavar=("NPZ", "MODE"), help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.export:
+        return export_step(*args.export)
+    if args.render:
+        return render_step(args.render[0], args.render[1], args.scale, args.error, args.max_cut, args.threads)
+
+    os.makedirs(args.workdir, exist_ok=True)
+    blend = os.path.join(args.workdir, "city.blend")
+    npz = os.path.join(args.workdir, "city.npz")
+    if not os.path.exists(blend):
+        subprocess.run([sys.executable, os.path.join(ROOT, "blend_scenes", "make_city.py"), "--out", blend],
+                       check=True, capture_output=True)
+    e = _run_step(["--export", blend, npz])
+    st = e["export_stats"]
+    print(f"# export ({blend}): open {e['open_s']:.1f} s, depsgraph {e['depsgraph_s']:.1f} s, "
+          f"export {e['export_s']:.1f} s (meshes {st.get('time_meshes', 0):.1f}, emission "
+          f"{st.get('time_emission', 0):.1f}), save .npz {e['save_s']:.1f} s")
+    print(f"{e['triangles']:,} triangles ({st.get('instances', 0):,} instances of {st.get('unique_meshes', 0)} "
+          f"meshes), {e['lights']:,} lights ({e['omni']:,} omni, {e['oriented']:,} oriented), "
+          f"{e['width']}x{e['height']}; scene arrays {_mib(e['scene_bytes'])} (triangles and normals "
+          f"{_mib(e['tri_bytes'])}); export process RSS {_mib(e['rss_before_export'])} before the export, "
+          f"peak {_mib(e['hwm'])}")
+    common = ["--error", str(args.error), "--max-cut", str(args.max_cut), "--threads", str(args.threads)]
+    for mode in args.modes.split(","):
+        print_render(_run_step(["--render", npz, mode, "--scale", str(args.scale)] + common))
+        sys.stdout.flush()
+    if args.full_frame_max_cut > 0:
+        full = ["--error", str(args.error), "--max-cut", str(args.full_frame_max_cut),
+                "--threads", str(args.threads)]
+        print_render(_run_step(["--render", npz, "shared", "--scale", "1"] + full))
+
+
+if __name__ == "__main__":
+    main()
