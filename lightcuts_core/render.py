@@ -34,6 +34,11 @@ from . import workers as _workers
 # would exceed CLAMP_PROBE_PAIRS (point, VPL) pairs, at least 32.
 CLAMP_PROBE_POINTS = 256
 CLAMP_PROBE_PAIRS = 1 << 23
+# Camera samples traced per batch of whole tiles (Renderer._camera_paths):
+# the rays, hits, material evaluations and wavefront of a batch are its
+# temporaries, so their memory is bounded by the batch, not by the image
+# (docs/PERFORMANCE.md, "Memory and scale: the night city").
+CAMERA_BATCH_SAMPLES = 1 << 18
 
 
 @dataclasses.dataclass
@@ -100,12 +105,15 @@ class RenderResult:
 
 
 class _Frame:
-    """One render's per-sample sums and its images (`result`, a
-    RenderResult), filled tile by tile (add_tile). Samples are in tile
-    order: a tile's samples are a contiguous run, and so are its shading
-    points (paths.sample is sorted). Per sample (S,): the background and
-    emission seen along the paths, plus, as tiles finish, the light at its
-    shading points, their cut sizes, shadow rays, error bounds and blocks."""
+    """One render's images (`result`, a RenderResult), filled tile by tile
+    (add_tile). Samples are in tile order: a tile's samples are a
+    contiguous run, and so are its shading points (paths.sample is sorted).
+    The per-sample sums of a tile (the light at its shading points, their
+    cut sizes, shadow rays, error bounds and blocks) live only while
+    add_tile resolves that tile's pixels: the frame keeps the images and
+    running totals for the statistics, no per-sample work array of the
+    whole image (the camera paths' own per-sample arrays, paths.emission,
+    background and alpha, are read per tile)."""
 
     def __init__(self, scene, n_groups, paths, xs, ys, tile_id, spp, weights, warnings):
         w, h = scene.width, scene.height
@@ -113,21 +121,13 @@ class _Frame:
         self.scene, self.n_groups, self.paths, self.spp, self.weights = scene, n_groups, paths, spp, weights
         self.xs, self.ys, self.point_sample = xs, ys, point_sample
         n_samples = xs.size * spp
-        pixel_of_sample = np.repeat(np.arange(xs.size), spp)
-        sample_tile = np.repeat(tile_id, spp)
-        # Per-sample results: the background and emission seen along the
-        # paths, plus (as tiles finish) the light at their shading points.
-        s_emission = paths.emission
-        s_radiance = paths.background + s_emission
-        s_light = np.zeros((n_samples, 3))    # the shading points' light (lum: error bound's scale)
-        s_alpha = paths.alpha
-        s_points = np.bincount(point_sample, minlength=n_samples)
-        s_cut = np.zeros(n_samples)
-        s_rays = np.zeros(n_samples)
-        s_errsum = np.zeros(n_samples)
-        s_err = np.zeros(n_samples)
-        s_indirect = np.zeros((n_samples, 3)) if scene.n_vpl else None
-        s_groups = np.zeros((n_samples, n_groups, 3)) if n_groups else None
+        # Samples whose paths reach a shading point (point_sample is sorted).
+        self.hit_samples = int(np.count_nonzero(point_sample[1:] != point_sample[:-1]) + 1) \
+            if point_sample.size else 0
+        # Running totals of the finished tiles (figures()).
+        self.cut_sum = self.block_sum = 0.0
+        self.cut_max = 0
+        self.shadow_rays = 0.0
 
         radiance = np.zeros((h, w, 3), np.float32)
         alpha = np.zeros((h, w), np.float32)
@@ -136,7 +136,6 @@ class _Frame:
         error_bound = np.zeros((h, w), np.float32)
         block_size = np.zeros((h, w), np.float32)
         emission = np.zeros((h, w, 3), np.float32)
-        s_block = np.zeros(n_samples)
         indirect = np.zeros((h, w, 3), np.float32) if scene.n_vpl else None
         result = RenderResult(radiance, alpha, cut_size, shadow_rays, error_bound, RenderStats(),
                               block_size=block_size,
@@ -145,56 +144,46 @@ class _Frame:
         if paths.holdout is not None:
             result.holdout = np.zeros((h, w), np.float32)
         # Tiles: runs of equal tile id; the shading points of a tile are
-        # those of its samples (point_sample is sorted, samples are in tile order).
-        self.tiles = np.unique(tile_id)
-        tiles = self.tiles
-        sample_start = np.searchsorted(sample_tile, tiles, side="left")
-        sample_end = np.searchsorted(sample_tile, tiles, side="right")
+        # those of its samples (point_sample is sorted, samples are in tile
+        # order; the sample s is of pixel s // spp).
+        self.tiles, first, count = np.unique(tile_id, return_index=True, return_counts=True)
+        sample_start, sample_end = first * spp, (first + count) * spp
         hit_start = np.searchsorted(point_sample, sample_start)
         hit_end = np.searchsorted(point_sample, sample_end)
 
-        self.n_samples, self.pixel_of_sample, self.result = n_samples, pixel_of_sample, result
-        self.s_emission, self.s_radiance, self.s_light, self.s_alpha = s_emission, s_radiance, s_light, s_alpha
-        self.s_points, self.s_cut, self.s_rays, self.s_errsum, self.s_err = s_points, s_cut, s_rays, s_errsum, s_err
-        self.s_indirect, self.s_groups, self.s_block = s_indirect, s_groups, s_block
+        self.n_samples, self.result = n_samples, result
         self.sample_start, self.sample_end, self.hit_start, self.hit_end = sample_start, sample_end, hit_start, hit_end
 
     def figures(self) -> dict:
         """The RenderStats fields of the samples: pixels, samples, cut_mean
         (over samples that hit), cut_max, shadow_rays (total and per pixel),
         block_size_mean, shading_points, secondary_points, specular_rays."""
-        hit_mask = self.s_points > 0
-        s_cut, s_rays, s_block, paths = self.s_cut, self.s_rays, self.s_block, self.paths
-        n_pixels, n_samples = self.xs.size, self.n_samples
+        paths, n_pixels, n_samples, hits = self.paths, self.xs.size, self.n_samples, self.hit_samples
         return dict(
             pixels=int(n_pixels), samples=int(n_samples),
-            cut_mean=float(s_cut[hit_mask].mean()) if hit_mask.any() else 0.0,
-            cut_max=int(s_cut.max()) if n_samples else 0,
-            shadow_rays=int(s_rays.sum()), shadow_rays_per_pixel=float(s_rays.sum() / max(n_pixels, 1)),
+            cut_mean=float(self.cut_sum / hits) if hits else 0.0,
+            cut_max=int(self.cut_max),
+            shadow_rays=int(self.shadow_rays), shadow_rays_per_pixel=float(self.shadow_rays / max(n_pixels, 1)),
             shading_points=int(len(paths.points)), secondary_points=int(np.count_nonzero(~paths.primary)),
             specular_rays=int(paths.rays),
-            block_size_mean=float(s_block[hit_mask].mean()) if hit_mask.any() else 0.0)
+            block_size_mean=float(self.block_sum / hits) if hits else 0.0)
 
     def tile_points(self, i: int) -> np.ndarray:
         """The indices of tile i's shading points."""
         return np.arange(self.hit_start[i], self.hit_end[i])
 
     def add_tile(self, i: int, res, times: PhaseTimes) -> Tile:
-        """Tile i's CutResult into the per-sample sums and its pixels
+        """Tile i's CutResult summed per sample and resolved into its pixels
         (filter-weighted means of their samples); its phase times added to
-        times. Returns the tile's pixel bounds."""
+        times and its figures to the running totals. Returns the tile's
+        pixel bounds."""
         scene, paths, spp, weights, xs, ys = self.scene, self.paths, self.spp, self.weights, self.xs, self.ys
-        n_groups, point_sample, pixel_of_sample, result = (self.n_groups, self.point_sample,
-                                                           self.pixel_of_sample, self.result)
-        hit_start, hit_end, sample_start, sample_end = self.hit_start, self.hit_end, self.sample_start, self.sample_end
-        s_light, s_radiance, s_emission, s_alpha = self.s_light, self.s_radiance, self.s_emission, self.s_alpha
-        s_points, s_cut, s_rays, s_errsum, s_err = self.s_points, self.s_cut, self.s_rays, self.s_errsum, self.s_err
-        s_indirect, s_groups, s_block = self.s_indirect, self.s_groups, self.s_block
+        n_groups, point_sample, result = self.n_groups, self.point_sample, self.result
         radiance, emission, indirect, alpha = result.radiance, result.emission, result.indirect, result.alpha
         cut_size, shadow_rays, error_bound, block_size = (result.cut_size, result.shadow_rays, result.error_bound,
                                                           result.block_size)
-        a, b = hit_start[i], hit_end[i]
-        s0, s1 = sample_start[i], sample_end[i]
+        a, b = self.hit_start[i], self.hit_end[i]
+        s0, s1 = self.sample_start[i], self.sample_end[i]
         # Sum every shading point of a sample (camera hit and specular path).
         local = point_sample[a:b] - s0
         m = s1 - s0
@@ -206,53 +195,100 @@ class _Frame:
             return np.stack([np.bincount(local, weights=values[:, c], minlength=m)
                              for c in range(values.shape[1])], axis=1)
 
+        # (m,) / (m,3) per sample of this tile
         light = per_sample(res.radiance)
-        s_light[s0:s1] = light
-        s_radiance[s0:s1] += light
-        s_cut[s0:s1] = per_sample(res.cut_size)
-        s_rays[s0:s1] = per_sample(res.shadow_rays)
-        if s_indirect is not None and res.indirect is not None:
-            s_indirect[s0:s1] = per_sample(res.indirect)
-        if s_groups is not None and res.light_groups is not None:
-            s_groups[s0:s1] = per_sample(res.light_groups.reshape(len(local), -1)).reshape(m, n_groups, 3)
-        if s_groups is not None and scene.world_light_group >= 0:   # (the background seen)
-            s_groups[s0:s1, scene.world_light_group] += paths.background[s0:s1]
-        s_errsum[s0:s1] = per_sample(res.error_bound)
+        t_radiance = paths.background[s0:s1] + paths.emission[s0:s1]
+        t_radiance += light
+        t_cut = per_sample(res.cut_size)
+        t_rays = per_sample(res.shadow_rays)
+        t_points = np.bincount(local, minlength=m)
+        t_indirect = None
+        if indirect is not None:
+            t_indirect = per_sample(res.indirect) if res.indirect is not None else np.zeros((m, 3))
+        t_groups = None
+        if n_groups:
+            t_groups = (per_sample(res.light_groups.reshape(len(local), -1)).reshape(m, n_groups, 3)
+                        if res.light_groups is not None else np.zeros((m, n_groups, 3)))
+            if scene.world_light_group >= 0:   # (the background seen)
+                t_groups[:, scene.world_light_group] += paths.background[s0:s1]
+        t_errsum = per_sample(res.error_bound)
         lum = luminance(light)
         with np.errstate(divide="ignore", invalid="ignore"):
-            s_err[s0:s1] = np.where(s_errsum[s0:s1] > 0, s_errsum[s0:s1] / lum, 0.0)
+            t_err = np.where(t_errsum > 0, t_errsum / lum, 0.0)
         blocks = res.block_size
         if blocks is None:
-            s_block[s0:s1] = np.where(s_points[s0:s1] > 0, 1.0, 0.0)
+            t_block = np.where(t_points > 0, 1.0, 0.0)
         else:  # (the largest block among a sample's points)
-            blk = np.zeros(m)
-            np.maximum.at(blk, local, np.asarray(blocks, np.float64))
-            s_block[s0:s1] = blk
+            t_block = np.zeros(m)
+            np.maximum.at(t_block, local, np.asarray(blocks, np.float64))
         times.add(res.stats.times)
+        hit = t_points > 0
+        self.cut_sum += float(t_cut[hit].sum())
+        self.block_sum += float(t_block[hit].sum())
+        self.cut_max = max(self.cut_max, int(t_cut.max()) if m else 0)
+        self.shadow_rays += float(t_rays.sum())
         # Resolve the tile's pixels: filter-weighted mean of their samples.
-        pix = pixel_of_sample[s0:s1:spp]
+        pix = np.arange(s0, s1, spp) // spp
         wgt = weights[s0:s1].reshape(-1, spp)
         norm = wgt.sum(1)
-        def resolve(values):
-            v = values[s0:s1].reshape(-1, spp, *values.shape[1:])
+
+        def resolve(v):
+            v = v.reshape(-1, spp, *v.shape[1:])
             ww = wgt.reshape(wgt.shape + (1,) * (v.ndim - 2))
             return (v * ww).sum(1) / norm.reshape(norm.shape + (1,) * (v.ndim - 2))
         yy, xx = ys[pix], xs[pix]
-        radiance[yy, xx] = resolve(s_radiance)
-        emission[yy, xx] = resolve(s_emission)
+        radiance[yy, xx] = resolve(t_radiance)
+        emission[yy, xx] = resolve(paths.emission[s0:s1])
         if indirect is not None:
-            indirect[yy, xx] = resolve(s_indirect)
-        if s_groups is not None:
-            result.light_groups[yy, xx] = resolve(s_groups)
-        alpha[yy, xx] = resolve(s_alpha)
+            indirect[yy, xx] = resolve(t_indirect)
+        if t_groups is not None:
+            result.light_groups[yy, xx] = resolve(t_groups)
+        alpha[yy, xx] = resolve(paths.alpha[s0:s1])
         if paths.holdout is not None:
-            result.holdout[yy, xx] = resolve(paths.holdout)
-        cut_size[yy, xx] = s_cut[s0:s1].reshape(-1, spp).mean(1)
-        shadow_rays[yy, xx] = s_rays[s0:s1].reshape(-1, spp).mean(1)
+            result.holdout[yy, xx] = resolve(paths.holdout[s0:s1])
+        cut_size[yy, xx] = t_cut.reshape(-1, spp).mean(1)
+        shadow_rays[yy, xx] = t_rays.reshape(-1, spp).mean(1)
         with np.errstate(over="ignore"):  # (a bound beyond float32 is stored as inf)
-            error_bound[yy, xx] = s_err[s0:s1].reshape(-1, spp).max(1)
-        block_size[yy, xx] = s_block[s0:s1].reshape(-1, spp).max(1)
+            error_bound[yy, xx] = t_err.reshape(-1, spp).max(1)
+        block_size[yy, xx] = t_block.reshape(-1, spp).max(1)
         return Tile(int(xx.min()), int(yy.min()), int(xx.max()) + 1, int(yy.max()) + 1, result)
+
+
+def _tile_batches(tile_id: np.ndarray, max_pixels: int) -> list:
+    """[(q0, q1)] runs of whole tiles over pixels in tile order (tile_id
+    (Q,) sorted), each at most max_pixels pixels unless a single tile is
+    larger."""
+    n = tile_id.size
+    if n == 0:
+        return [(0, 0)]
+    tile_start = np.flatnonzero(tile_id[1:] != tile_id[:-1]) + 1
+    bounds = [0]
+    for start, end in zip(tile_start.tolist() + [n], tile_start.tolist()[1:] + [n, n]):
+        # (a loop per tile: the next tile [start, end) would overfill the batch)
+        if start < n and end - bounds[-1] > max_pixels:
+            bounds.append(start)
+    bounds.append(n)
+    return [(a, b) for a, b in zip(bounds[:-1], bounds[1:])]
+
+
+def _merge_paths(parts: list, starts: list, keep_camera_points: bool = True):
+    """One specular.CameraPaths of batches of consecutive samples (parts[k]
+    starting at sample starts[k]): sample indices shifted, arrays
+    concatenated in order (still sorted by sample)."""
+    from .specular import CameraPaths, _concat_points
+    if len(parts) == 1 and starts[0] == 0:
+        return parts[0]
+    cat = np.concatenate
+    holdout = None if parts[0].holdout is None else cat([p.holdout for p in parts])
+    return CameraPaths(
+        sample=cat([p.sample + s for p, s in zip(parts, starts)]), primary=cat([p.primary for p in parts]),
+        points=_concat_points([p.points for p in parts]),
+        emission=cat([p.emission for p in parts]), background=cat([p.background for p in parts]),
+        alpha=cat([p.alpha for p in parts]), rays=int(sum(p.rays for p in parts)),
+        camera_hit=cat([p.camera_hit + s for p, s in zip(parts, starts)]),
+        camera_tri=cat([p.camera_tri for p in parts]),
+        camera_points=_concat_points([p.camera_points for p in parts]) if keep_camera_points else None,
+        holdout=holdout)
 
 
 def shading_points(scene: Scene, tri_normal_geo: np.ndarray, origin, direction, hits) -> tuple:
@@ -593,17 +629,26 @@ class Renderer:
         offsets, lens_uv = camera_samples(scene, settings.spp, settings.lens_samples, settings.seed,
                                           xs.size, settings.motion_step)  # (Q, spp, 2)
         weights = filter_weights(offsets, settings.filter, settings.filter_width).reshape(-1)
-        px = (xs[:, None] + offsets[..., 0]).reshape(-1)
-        py = (ys[:, None] + offsets[..., 1]).reshape(-1)
-        origin, direction = generate_rays(scene, px, py)
-        if lens_uv is not None:  # depth of field: rays through the aperture
-            origin, direction = thin_lens_rays(scene, origin, direction, lens_uv.reshape(-1, 2))
-        # Camera rays and their specular continuations (specular.py):
-        # the shading points of every sample, sorted by sample.
-        # (a panoramic camera's pixels outside its image: no ray, camera.py)
-        valid = direction.any(axis=1) if scene.camera_type == "PANO" else None
-        paths = trace_camera_paths(scene, self.tracer, self.tri_normal_geo, origin, direction,
-                                   surface_points, settings.path_limits(), self.offset_scale, valid)
+        spp = offsets.shape[1]
+        parts, starts = [], []
+        for q0, q1 in _tile_batches(tile_id, max(CAMERA_BATCH_SAMPLES // max(spp, 1), 1)):
+            px = (xs[q0:q1, None] + offsets[q0:q1, :, 0]).reshape(-1)
+            py = (ys[q0:q1, None] + offsets[q0:q1, :, 1]).reshape(-1)
+            origin, direction = generate_rays(scene, px, py)
+            if lens_uv is not None:  # depth of field: rays through the aperture
+                origin, direction = thin_lens_rays(scene, origin, direction, lens_uv[q0:q1].reshape(-1, 2))
+            # Camera rays and their specular continuations (specular.py):
+            # the shading points of every sample, sorted by sample.
+            # (a panoramic camera's pixels outside its image: no ray, camera.py)
+            valid = direction.any(axis=1) if scene.camera_type == "PANO" else None
+            part = trace_camera_paths(scene, self.tracer, self.tri_normal_geo, origin, direction,
+                                      surface_points, settings.path_limits(), self.offset_scale, valid)
+            if not settings.aovs:   # (the unweighted camera hits serve the data passes only)
+                part.camera_points = None
+            parts.append(part)
+            starts.append(q0 * spp)
+            del origin, direction, px, py
+        paths = _merge_paths(parts, starts, keep_camera_points=bool(settings.aovs))
         return xs, ys, tile_id, weights, paths
 
     def render(self, settings: RenderSettings | None = None,
@@ -674,9 +719,15 @@ class Renderer:
                 and not grid_limit(self.scene)):
             try:
                 with timer("preprocess"):
-                    prim = np.flatnonzero(paths.primary)   # (the camera hits)
-                    visibility, frame_grid_stats = self.frame_visibility(setup, points.take(prim), sample_xy[prim],
+                    # (the camera hits; no copy when every point is one)
+                    if paths.primary.all():
+                        prim_points, prim_xy = points, sample_xy
+                    else:
+                        prim = np.flatnonzero(paths.primary)
+                        prim_points, prim_xy = points.take(prim), sample_xy[prim]
+                    visibility, frame_grid_stats = self.frame_visibility(setup, prim_points, prim_xy,
                                                                          settings, cancel)
+                    del prim_points, prim_xy
             except Cancelled:
                 return self._cancelled_result(t_start)
 

@@ -30,6 +30,12 @@
    shows is the per-pixel buffers' memory at the full size), the parent's
    peak against the scaled run.
 
+--buffers: instead, the per-pixel buffers alone: a 1920 x 1080 render of
+a small room (testscenes.room_with_point_lights, 64 lights, max cut 8, in
+threads: every buffer in this process) at each --buffers-spp, in a Python
+of its own each; prints the process's peak RSS (VmHWM) over its RSS before
+render() and that per pixel sample.
+
 Linux only (/proc). The figures are in docs/PERFORMANCE.md, "Memory and
 scale: the night city".
 """
@@ -188,6 +194,24 @@ def render_step(npz, mode, scale, error, max_cut, threads):
                                                    result.emission) if a is not None)))))
 
 
+def buffers_step(spp, width=1920, height=1080):
+    """The peak memory of render() over the RSS before it, at width x height
+    and spp samples per pixel, of a scene that needs almost nothing else."""
+    from lightcuts_core import testscenes
+    from lightcuts_core.render import Renderer, RenderSettings
+    scene = testscenes.room_with_point_lights(64, width, height)
+    renderer = Renderer(scene, threads=2)
+    settings = RenderSettings(max_cut=8, spp=spp, threads=2, processes=False, visibility_grid=False)
+    before = proc_memory()["rss"]
+    t0 = time.perf_counter()
+    result = renderer.render(settings)
+    t = time.perf_counter() - t0
+    hwm = proc_memory()["hwm"]
+    print(json.dumps(dict(step="buffers", spp=spp, width=width, height=height, rss_before=before, hwm=hwm,
+                          render_s=t, samples=int(result.stats.samples),
+                          shading_points=int(result.stats.shading_points))))
+
+
 def _run_step(args):
     env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
     proc = subprocess.run([sys.executable, "-m", "tools.bench.city"] + args, cwd=ROOT, env=env,
@@ -236,11 +260,25 @@ def main(argv=None):
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--modes", default="copies,shared")
     parser.add_argument("--full-frame-max-cut", type=int, default=0)
+    parser.add_argument("--buffers", action="store_true")
+    parser.add_argument("--buffers-spp", default="1,4")
+    parser.add_argument("--buffers-step", type=int, help=argparse.SUPPRESS)
     parser.add_argument("--export", nargs=2, metavar=("BLEND", "NPZ"), help=argparse.SUPPRESS)
     parser.add_argument("--render", nargs=2, metavar=("NPZ", "MODE"), help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.export:
         return export_step(*args.export)
+    if args.buffers_step:
+        return buffers_step(args.buffers_step)
+    if args.buffers:
+        print("# per-pixel buffers of a 1920x1080 render (a 64-light room, max cut 8, 2 threads)")
+        for spp in (int(x) for x in args.buffers_spp.split(",")):
+            b = _run_step(["--buffers-step", str(spp)])
+            extra = b["hwm"] - b["rss_before"]
+            print(f"spp {spp}: {b['samples']:,} samples, {b['shading_points']:,} shading points: peak RSS "
+                  f"{_mib(b['hwm'])}, {_mib(extra)} over the RSS before render() "
+                  f"({extra / b['samples']:.0f} B per sample); render {b['render_s']:.1f} s")
+        return
     if args.render:
         return render_step(args.render[0], args.render[1], args.scale, args.error, args.max_cut, args.threads)
 
