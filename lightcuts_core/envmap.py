@@ -195,3 +195,32 @@ def envmap_lights(image, n_samples, seed=0, rotation=None, strength=1.0):
     expected = n * power.ravel()[pix] / total                  # m = n p of each light's pixel
     solid_angle = omega_row[r] / np.minimum(expected, 1.0)     # Omega / min(m, 1)
     return _f32(direction), _f32(irradiance), _f32(solid_angle)
+
+
+def background_radiance(scene, direction) -> np.ndarray:
+    """(R,3) float64 radiance of the world seen along R escaping rays
+    (direction (R,3), world space): the scene's environment map
+    (Scene.world_env_*) looked up as Cycles' Environment Texture does
+    (svm_node_tex_environment: the map's (u, v) of lookup @ d,
+    direction_to_uv; an unfiltered Linear or Closest lookup with texel
+    centres at (i + 0.5) / W and REPEAT extension,
+    EnvironmentTextureNode::image_params) times its scale, or
+    Scene.world_color where the scene has no map."""
+    n = direction.shape[0]
+    image = getattr(scene, "world_env_image", None)
+    if image is None or n == 0:
+        return np.broadcast_to(np.asarray(scene.world_color, np.float64), (n, 3))
+    from .textures import ImageTexture, lookup
+    tex = getattr(scene, "_world_env_texture", None)
+    if tex is None or tex[0] is not image:
+        h, w = image.shape[:2]
+        rgba = np.ones((h, w, 4), np.float32)
+        rgba[..., :3] = image[::-1]                      # textures.py: row 0 at the bottom (v = 0)
+        tex = (image, ImageTexture("world", rgba))
+        scene._world_env_texture = tex
+    d = direction.astype(np.float64) @ np.asarray(scene.world_env_lookup, np.float64).T
+    d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-30)
+    u, v = direction_to_uv(d)
+    rgba = lookup(tex[1], np.stack([u, v], 1), None, "Closest" if int(scene.world_env_closest) else "Linear",
+                  "REPEAT")
+    return rgba[:, :3].astype(np.float64) * np.asarray(scene.world_env_scale, np.float64)

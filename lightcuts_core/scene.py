@@ -110,6 +110,13 @@ _OPTIONAL_MATERIAL_ARRAYS = {
 # The camera as a viewport's matrices (camera.matrix_rays), optional: None =
 # the fov/shift camera above (F12 renders). Saved when present.
 _OPTIONAL_CAMERA_MATRICES = ("camera_view_matrix", "camera_window_matrix")
+# The world's Environment Texture seen by rays that escape (envmap.
+# background_radiance), added within version 1; absent (None) = the uniform
+# world_color. world_env_image (H,W,3) float32 linear RGB, equirectangular,
+# row 0 at the top; world_env_lookup (3,3) map-from-world (the Mapping's
+# lookup); world_env_scale (3,) its Strength x multiplier; world_env_closest
+# (scalar int) 1 for Closest interpolation, 0 for Linear.
+_OPTIONAL_WORLD_ENV = ("world_env_image", "world_env_lookup", "world_env_scale", "world_env_closest")
 
 
 # .npz keys of the per-corner attributes and the textures' pixels
@@ -290,6 +297,11 @@ class Scene:
     sun_cos_half: np.ndarray | None = None          # (Nu,)
     sun_radiance: np.ndarray | None = None          # (Nu,3)
     sun_visibility: np.ndarray | None = None        # (Nu,) AREA_* bits
+    # The world's environment map seen by escaping rays (_OPTIONAL_WORLD_ENV).
+    world_env_image: np.ndarray | None = None       # (H,W,3) row 0 at the top
+    world_env_lookup: np.ndarray | None = None      # (3,3) map-from-world
+    world_env_scale: np.ndarray | None = None       # (3,)
+    world_env_closest: np.ndarray | None = None     # () int: 1 Closest, 0 Linear
     directional_solid_angle: np.ndarray | None = None  # (Nd,) sr; None = 0
     # Light sets (lightsets.py: light linking, shadow linking, Ray
     # Visibility, light groups); None = one plain set of every light.
@@ -488,6 +500,7 @@ class Scene:
         if abs(np.linalg.det(rot)) < 1e-12:
             raise SceneError("camera_to_world: the camera matrix is singular")
         self._validate_camera_matrices()
+        self._validate_world_env()
         self._validate_ranges()
         if self.ies_omni is not None:
             try:
@@ -547,6 +560,32 @@ class Scene:
             for name in names:
                 if not getattr(self, name) > 0:
                     raise SceneError(f"{name}: must be positive, got {getattr(self, name)}")
+
+    def _validate_world_env(self) -> None:
+        present = [getattr(self, name) is not None for name in _OPTIONAL_WORLD_ENV]
+        if not any(present):
+            return
+        if not all(present):
+            raise SceneError("world_env_*: give the image, lookup, scale and closest together or none")
+        shapes = {"world_env_lookup": (3, 3), "world_env_scale": (3,), "world_env_closest": ()}
+        for name in _OPTIONAL_WORLD_ENV:
+            dtype = np.int32 if name == "world_env_closest" else np.float32
+            try:
+                arr = np.ascontiguousarray(np.asarray(getattr(self, name)), dtype=dtype)
+            except (TypeError, ValueError) as exc:
+                raise SceneError(f"{name}: cannot be read as {np.dtype(dtype).name}: {exc}") from None
+            if name == "world_env_closest" and arr.size == 1:
+                arr = arr.reshape(())
+            if name in shapes:
+                if arr.shape != shapes[name]:
+                    raise SceneError(f"{name}: expected shape {shapes[name]}, got {arr.shape}")
+            elif arr.ndim != 3 or arr.shape[2] != 3 or arr.size == 0:
+                raise SceneError(f"{name}: expected shape (H, W, 3), got {arr.shape}")
+            if not np.all(np.isfinite(arr)):
+                raise SceneError(f"{name}: non-finite value (NaN or inf)")
+            setattr(self, name, arr)
+        if np.any(self.world_env_image < 0) or np.any(self.world_env_scale < 0):
+            raise SceneError("world_env_image/world_env_scale: negative values are not allowed")
 
     def _validate_camera_matrices(self) -> None:
         present = [getattr(self, name) is not None for name in _OPTIONAL_CAMERA_MATRICES]
@@ -720,7 +759,7 @@ def save_scene(path: str | os.PathLike, scene: Scene) -> None:
             + list(_OPTIONAL_SPHERE_ARRAYS) + list(_OPTIONAL_SUN_ARRAYS) + list(_OPTIONAL_DIRECTIONAL)}
     for name in list(_SCALAR_FIELDS) + list(_OPTIONAL_SCALARS):
         data[name] = np.asarray(getattr(scene, name))
-    for name in _OPTIONAL_CAMERA_MATRICES:
+    for name in _OPTIONAL_CAMERA_MATRICES + _OPTIONAL_WORLD_ENV:
         if getattr(scene, name) is not None:
             data[name] = getattr(scene, name)
     data["mat_names"] = np.asarray(list(scene.mat_names) or [""] * 0, dtype=str)
@@ -839,7 +878,7 @@ def _load_checked(path) -> Scene:
         for name, default in _OPTIONAL_SCALARS.items():
             kwargs[name] = npz[name].item() if name in npz.files else default
         for name in list(_OPTIONAL_MATERIAL_ARRAYS) + list(_OPTIONAL_CAMERA_MATRICES) + list(_OPTIONAL_AREA_ARRAYS) \
-                + list(_OPTIONAL_SPHERE_ARRAYS) + list(_OPTIONAL_SUN_ARRAYS) + list(_OPTIONAL_DIRECTIONAL):
+                + list(_OPTIONAL_WORLD_ENV) + list(_OPTIONAL_SPHERE_ARRAYS) + list(_OPTIONAL_SUN_ARRAYS) + list(_OPTIONAL_DIRECTIONAL):
             if name in npz.files:
                 kwargs[name] = npz[name]
         kwargs["mat_names"] = tuple(str(s) for s in npz["mat_names"]) if "mat_names" in npz.files else ()

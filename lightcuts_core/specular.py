@@ -40,7 +40,8 @@ occluders, as Cycles' shade_light advances the ray beyond them); so do
 point and spot lights' spheres or disks (Scene.sphere_*, light_shapes.py).
 Rays that escape see the suns' disks their visibility names (Scene.sun_*).
 
-Rays that miss see the world background (``Scene.world_color``); a camera
+Rays that miss see the world background (``Scene.world_color``, or the
+world's environment map, envmap.background_radiance); a camera
 ray's background seen through alpha-cut surfaces alone keeps the pixel
 transparent (the pixel's alpha is 1 minus the weight that escapes that way).
 Camera rays are clipped by the planes clip_start and clip_end along the
@@ -55,6 +56,7 @@ import dataclasses
 
 import numpy as np
 
+from .envmap import background_radiance
 from .light_shapes import sphere_radiance, sun_radiance
 from .scene import AREA_CAMERA, AREA_GLOSSY, AREA_TRANSMISSION
 from .shading import ShadingPoints, luminance
@@ -301,7 +303,8 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
         # Misses: the world background.
         if missed.any():
             m = np.flatnonzero(missed)
-            np.add.at(background, sample[m], beta[m] * world)
+            np.add.at(background, sample[m], beta[m] * (world if getattr(scene, "world_env_image", None) is None
+                                                         else background_radiance(scene, dirn[m])))
             np.add.at(emission, sample[m], beta[m] * sun_radiance(scene, dirn[m], kind[m]))   # suns' disks
             s = m[straight[m]]
             np.add.at(escaped, sample[s], beta[s].mean(1))

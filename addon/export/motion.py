@@ -46,7 +46,8 @@ SHUTTER_CURVE_SAMPLES = 256
 # Light fields held at the shutter's centre (lamps and the world: every
 # Scene field of these prefixes); the oriented lights are the lamps' first,
 # then the emissive triangles' (which move with their geometry).
-_HELD_PREFIXES = ("omni_", "directional_", "area_", "sphere_", "sun_", "ies_", "world_color", "light_set_omni",
+_HELD_PREFIXES = ("omni_", "directional_", "area_", "sphere_", "sun_", "ies_", "world_color", "world_env_",
+                  "light_set_omni",
                   "light_set_directional")
 _HELD_FIELDS = tuple(f.name for f in dataclasses.fields(Scene) if f.init and f.name.startswith(_HELD_PREFIXES))
 _ORIENTED_FIELDS = ("oriented_position", "oriented_normal", "oriented_intensity", "light_set_oriented")

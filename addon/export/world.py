@@ -34,9 +34,9 @@ under the world only):
   inverse of the Mapping's lookup (lookup = R(euler XYZ) for POINT / VECTOR /
   NORMAL, R^T for TEXTURE; verified: tests/data/env_check_convention.py).
   Each pixel is a constant patch (Cycles interpolates Linear / Cubic: the
-  difference is below a pixel). The camera-visible background is the
-  solid-angle weighted mean of the map (the core has only a uniform
-  background): by design, no warning.
+  difference is below a pixel). Rays that escape (camera, mirrors, glass)
+  see the map itself, looked up as Cycles does (Linear or Closest, the
+  node's interpolation; Scene.world_env_*).
 - Anything else -- a Sky Texture, another projection, a linked Strength, a
   Mix Shader -- becomes a warning naming the node, and the sky is the mean
   colour (the image's mean for an Environment Texture with a loaded image,
@@ -302,20 +302,31 @@ def world_light(world):
 
 
 def export_world(depsgraph, budget: int, seed: int):
-    """(world_color (3,) float32, {directional_direction, directional_irradiance}, warnings)."""
+    """(world_color (3,) float32, {directional_direction, directional_irradiance,
+    directional_solid_angle, and with an environment map the world_env_*
+    fields of Scene: the map seen by escaping rays}, warnings)."""
     world = depsgraph.scene.world
     radiance, env, warnings = world_light(world)
+    seen = {}
     if env is not None:
-        # the camera-visible background: the map's mean (the core's background is uniform)
+        # world_color: the map's mean (the albedo pass's background); rays
+        # that escape see the map itself (envmap.background_radiance)
         radiance = envmap.envmap_mean(env["image"]) * env["scale"]
+        node = env["node"]
+        closest = getattr(node, "interpolation", "Linear") == "Closest"
+        if getattr(node, "interpolation", "Linear") not in ("Linear", "Closest"):
+            warnings.append(f"World: Environment Texture '{node.name}': interpolation '{node.interpolation}' "
+                            "is seen as Linear")
+        seen = {"world_env_image": env["image"], "world_env_lookup": np.asarray(env["lookup"], np.float32),
+                "world_env_scale": np.asarray(env["scale"], np.float32), "world_env_closest": np.int32(closest)}
     world_color = np.ascontiguousarray(radiance, np.float32)
     if not (radiance.max() > 0):
-        return world_color, _empty(), warnings
+        return world_color, {**_empty(), **seen}, warnings
     n = int(budget)
     if n <= 0:
         warnings.append("World: the light budget for the world is 0, the world lights nothing "
                         "(it stays visible as the background)")
-        return world_color, _empty(), warnings
+        return world_color, {**_empty(), **seen}, warnings
     if env is not None:
         image = env["image"]
         scale = env["scale"]
@@ -335,4 +346,4 @@ def export_world(depsgraph, budget: int, seed: int):
         solid_angle = np.full(direction.shape[0], conversions.sky_sample_solid_angle(n), np.float32)
     return world_color, {"directional_direction": np.ascontiguousarray(direction, np.float32),
                          "directional_irradiance": np.ascontiguousarray(irradiance, np.float32),
-                         "directional_solid_angle": solid_angle}, warnings
+                         "directional_solid_angle": solid_angle, **seen}, warnings

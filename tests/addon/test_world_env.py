@@ -7,9 +7,9 @@ matched_scenes.py under an environment map built in code, packed).
   colour (reference tests/data/cycles_world.exr of test_cycles_match.py).
 - "bright": a dim sky and one bright blob, through a Mapping rotation;
   reference tests/data/env_bright.exr (tests/data/make_env_refs.py, once).
-  Compared over the pixels that hit geometry (the camera-visible background
-  is the map's mean colour in the core, by design), and the shadow of the
-  tall box must fall on the side away from the blob.
+  Compared over the pixels that hit geometry, and the shadow of the tall
+  box must fall on the side away from the blob; the background pixels
+  (the map itself, seen by the escaping camera rays) separately.
 Each comparison is made twice: the exported lights rendered exactly
 (tests/data/check_units.py: every light, every shadow ray) and the scene
 rendered by the engine through bpy.ops.render.render.
@@ -174,7 +174,8 @@ def test_bright_environment_exports_its_direction_through_the_mapping():
     sun = env_scenes.sun_direction()
     assert y[d @ sun > math.cos(math.radians(8))].sum() / y.sum() > 0.8
     assert d[np.argmax(y)] @ sun > math.cos(math.radians(3))
-    # the background: the solid-angle weighted mean of the map
+    # world_color: the solid-angle weighted mean of the map (rays that
+    # escape see the map itself: Scene.world_env_*)
     from lightcuts_core import envmap
     np.testing.assert_allclose(colour, envmap.envmap_mean(env_scenes.bright_map()), rtol=1e-5)
 
@@ -322,3 +323,24 @@ def test_bright_environment_matches_cycles_engine_and_casts_its_shadow(addon, tm
     assert ref_shadowed < 0.4 * ref_lit               # the scene does test the direction
     assert shadowed < 0.4 * lit
     assert abs(shadowed / ref_shadowed - 1) < 0.1 and abs(lit / ref_lit - 1) < 0.05
+
+
+def test_environment_is_seen_as_the_map(addon, tmp_path):
+    """The camera sees the map itself where its rays escape, as Cycles'
+    Environment Texture through the Mapping rotation (Linear lookup;
+    envmap.background_radiance): the background pixels of the bright map's
+    scene against tests/data/env_bright.exr; its mean colour instead (the
+    core's uniform background) is measurably different."""
+    scene, img = _engine("bright", addon, tmp_path)
+    sky = ~_geometry_mask(scene)
+    ref = _reference("bright")
+    stats = check_units.compare(img[sky][None], ref[sky][None])
+    engine = importlib.import_module(addon.__name__ + ".engine")
+    mean = np.broadcast_to(engine.LAST_RENDER["scene"].world_color.astype(np.float64), ref[sky][None].shape)
+    flat = check_units.compare(mean, ref[sky][None])
+    print(f"background: mean |rel err| {100 * stats['mean_rel_err']:.3f}%, bias {100 * stats['bias']:+.3f}%, "
+          f"max {100 * np.max(np.abs(img[sky] @ LUM - ref[sky] @ LUM) / (ref[sky] @ LUM)):.2f}%, "
+          f"{stats['pixels']} px; as the map's mean: {100 * flat['mean_rel_err']:.1f}%")
+    assert stats["pixels"] > 300
+    assert stats["mean_rel_err"] <= 0.01 and abs(stats["bias"]) <= 0.005, stats
+    assert flat["mean_rel_err"] > 0.1

@@ -235,3 +235,70 @@ def test_solid_angle_each_light_stands_for():
     d2, e2 = envmap.envmap_to_directional(two, 512, seed=0)
     np.testing.assert_array_equal(d2, d)
     np.testing.assert_array_equal(e2, e)
+
+
+def test_background_radiance_looks_the_map_up_as_cycles():
+    """envmap.background_radiance: Closest returns the pixel holding the
+    direction, Linear at a pixel centre its value, between two centres their
+    mean; the lookup matrix turns world directions into the map's; the
+    scale multiplies; a scene without a map sees world_color."""
+    from types import SimpleNamespace
+    h, w = 8, 16
+    rng = np.random.default_rng(3)
+    img = rng.uniform(0.1, 2.0, (h, w, 3)).astype(np.float32)
+    centres = envmap.pixel_directions(h, w).reshape(-1, 3)
+    scene = SimpleNamespace(world_env_image=img, world_env_lookup=np.eye(3, dtype=np.float32),
+                            world_env_scale=np.float32([1, 2, 3]), world_env_closest=np.int32(1),
+                            world_color=np.zeros(3, np.float32))
+    # (pixel_directions' z midpoint is not the v centre: Closest only needs the pixel)
+    got = envmap.background_radiance(scene, centres)
+    np.testing.assert_allclose(got, img.reshape(-1, 3) * [1, 2, 3], rtol=1e-6)
+    scene.world_env_closest = np.int32(0)
+    u = (np.arange(w) + 0.5) / w
+    v = 1.0 - (np.arange(h) + 0.5) / h
+    uu, vv = np.meshgrid(u, v)
+    d = envmap.uv_to_direction(uu, vv).reshape(-1, 3)
+    np.testing.assert_allclose(envmap.background_radiance(scene, d), img.reshape(-1, 3) * [1, 2, 3], rtol=1e-5)
+    mid = envmap.uv_to_direction(np.float64([(3 + 1.0) / w]), np.float64([1.0 - 2.5 / h]))   # between cols 3, 4
+    np.testing.assert_allclose(envmap.background_radiance(scene, mid)[0], 0.5 * (img[2, 3] + img[2, 4]) * [1, 2, 3],
+                               rtol=1e-5)
+    # a lookup turning the world 90 deg about Z: world +Y reads the map's +X
+    rz = np.float32([[0, 1, 0], [-1, 0, 0], [0, 0, 1]])
+    scene.world_env_lookup = rz
+    x_map = envmap.background_radiance(SimpleNamespace(**{**vars(scene), "world_env_lookup": np.eye(3)}),
+                                       np.float64([[1, 0, 0]]))
+    np.testing.assert_allclose(envmap.background_radiance(scene, np.float64([[0, 1, 0]])), x_map, rtol=1e-6)
+    plain = SimpleNamespace(world_color=np.float32([0.1, 0.2, 0.3]))
+    np.testing.assert_allclose(envmap.background_radiance(plain, np.ones((2, 3))), [[0.1, 0.2, 0.3]] * 2, rtol=1e-6)
+
+
+def test_camera_and_mirror_see_the_map(tmp_path):
+    """Rendered: escaping camera rays see the map (background_radiance of
+    their directions); a mirror shows it x its colour; the map survives
+    save/load; Lightcuts at error 0 equals the reference."""
+    import sys
+    import os
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    from test_specular import make_scene, quad, render
+    from lightcuts_core.camera import look_at
+    from lightcuts_core.scene import load_scene, save_scene
+    rng = np.random.default_rng(5)
+    img = rng.uniform(0.1, 2.0, (16, 32, 3)).astype(np.float32)
+    env = dict(world_env_image=img, world_env_lookup=np.eye(3, dtype=np.float32),
+               world_env_scale=np.float32([1.0, 0.5, 2.0]), world_env_closest=np.int32(0),
+               world_color=np.float32([0.3, 0.3, 0.3]),
+               directional_direction=np.float32([[0, 0, 1]]), directional_irradiance=np.float32([[1, 1, 1]]))
+    mirror = (quad((0, 3, 0), (1, 0, 0), (0, 0, 1)), 0)          # a small mirror ahead, facing -y
+    scene = make_scene([mirror], [dict(specular=0.9, exponent=1e4)], look_at((0, 0, 0), (0, 1, 0)), **env)
+    path = tmp_path / "env.npz"
+    save_scene(path, scene)
+    scene = load_scene(path)
+    np.testing.assert_array_equal(scene.world_env_image, img)
+    res = render(scene)
+    lc = render(scene, reference=False, error=0.0)
+    np.testing.assert_allclose(lc.radiance, res.radiance, rtol=2e-5, atol=1e-7)
+    # the background's colours vary like the map's (not one mean colour),
+    # within the map's range x scale
+    seen = res.radiance.reshape(-1, 3).astype(np.float64)
+    assert np.ptp(seen[:, 0]) > 0.5
+    assert seen.max(0)[2] <= img[..., 2].max() * 2.0 * 1.0001 and seen.min() >= 0.1 * 0.5 * 0.9 - 1e-6
