@@ -326,7 +326,12 @@ def render_frames(args) -> int:
         except (ValueError, cluster.ClusterError) as exc:
             return _fail(str(exc))
         engine.SCHEDULER = args.scheduler
-        if len(frames) > 1:
+        from lightcuts_addon.export.motion import motion_blur_enabled
+        if len(frames) > 1 and motion_blur_enabled(scene, bpy.context.view_layer):
+            # (a frame task holds one scene: with motion blur each frame is
+            # exported here at its shutter times and its tiles go to the cluster)
+            print("Motion blur: the frames render one after another, their tiles on the cluster", flush=True)
+        elif len(frames) > 1:
             return _render_frames_on_cluster(args, scene, frames, out_dir, stem)
     failures = 0
     for frame in frames:

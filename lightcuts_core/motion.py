@@ -96,12 +96,17 @@ def render_motion(motion: MotionScene, settings=None,
     settings = (settings or RenderSettings()).validate()
     n = len(motion.steps)
     results = []
+    forest = None
     t0 = time.perf_counter()
     for k, step in enumerate(motion.steps):
         def step_progress(fraction, tile=None, k=k):
             if progress is not None:
                 progress((k + float(fraction)) / n, None)
-        renderer = Renderer(step, threads=settings.threads, seed=settings.seed)
+        # (the light forest is kept from the previous time when the lights
+        # are the same: the add-on holds lamps at the shutter's centre)
+        shared = forest if k and same_lights(motion.steps[k - 1], step) else None
+        renderer = Renderer(step, threads=settings.threads, seed=settings.seed, forest=shared)
+        forest = renderer.forest
         try:
             res = renderer.render(dataclasses.replace(settings, motion_step=(k, n)), progress=step_progress,
                                   cancel=cancel, pixels=pixels)
@@ -121,6 +126,23 @@ def render_motion(motion: MotionScene, settings=None,
     merged.cancelled = len(results) < n
     merged.stats.time_total = float(time.perf_counter() - t0)
     return merged
+
+
+_LIGHT_PREFIXES = ("omni_", "oriented_", "directional_", "light_set_")
+
+
+def same_lights(a: Scene, b: Scene) -> bool:
+    """True when a and b hold the same lights (every omni, oriented,
+    directional and light-set array equal, the same IES profiles object):
+    one light forest serves both."""
+    if a.ies_omni is not b.ies_omni or (a.n_vpl, a.vpl_clamp) != (b.n_vpl, b.vpl_clamp):
+        return False
+    for f in dataclasses.fields(Scene):
+        if f.init and f.name.startswith(_LIGHT_PREFIXES):
+            x, y = getattr(a, f.name), getattr(b, f.name)
+            if (x is None) != (y is None) or (x is not None and not np.array_equal(x, y)):
+                return False
+    return True
 
 
 def _region_tile(scene, pixels, result, tile_type):

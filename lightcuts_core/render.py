@@ -393,7 +393,11 @@ class Renderer:
     Reuse it for several renders of one scene (e.g. Lightcuts and the exact
     reference in one benchmark run)."""
 
-    def __init__(self, scene: Scene, threads: int | None = None, seed: int = 0):
+    def __init__(self, scene: Scene, threads: int | None = None, seed: int = 0,
+                 forest: LightForest | None = None):
+        """forest: the light forest of ``scene``'s lights built by the caller
+        (motion.py: the shutter times share it when the lights are the
+        same), else built here."""
         self.scene = scene.validate()
         self.threads = threads or default_threads()
         self.times = PhaseTimes()   # the set-up phases' seconds (BVH, trees, VPLs, preprocesses)
@@ -403,7 +407,7 @@ class Renderer:
             self.tracer = Tracer(scene.tri_vertices, threads=self.threads)
             self.tri_normal_geo = face_normals(scene.tri_vertices)
         with timer("tree_build"):
-            self.forest = LightForest.build(scene, seed=seed)
+            self.forest = forest if forest is not None else LightForest.build(scene, seed=seed)
         self.offset_scale = shadow_offset(scene)
         self.seed = seed
         self._setups = {None: LightSetup(self.scene, self.forest)}

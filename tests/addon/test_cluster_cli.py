@@ -69,3 +69,26 @@ def test_bad_scheduler_is_a_clear_error(blend_file, tmp_path):
     proc = subprocess.run(cli_command() + [str(blend_file), "-o", str(tmp_path / "o"), "--scheduler", "nowhere"],
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 2 and "expected tcp://HOST:PORT or local:N" in proc.stderr, proc.stderr
+
+
+def test_motion_blurred_frames_render_one_by_one_with_tiles_on_the_cluster(empty_scene, tmp_path):
+    """A frame task holds one scene: with motion blur the frames are
+    exported here at their shutter times (export/motion.py) and their tiles
+    go to the cluster; the files equal a local render's."""
+    scene = empty_scene
+    _, box = basic_scene(scene)
+    box.keyframe_insert("location", frame=1)
+    box.location.x = 1.5
+    box.keyframe_insert("location", frame=2)
+    scene.render.use_motion_blur = True
+    scene.lightcuts.motion_steps = 2
+    blend = tmp_path / "blur.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend), copy=True)
+    local = tmp_path / "local"
+    _run(blend, local, "--frames", "1-2", "--threads", "1")
+    remote = tmp_path / "remote"
+    out = _run(blend, remote, "--frames", "1-2", "--scheduler", "local:2")
+    assert "Motion blur: the frames render one after another" in out, out
+    for name in ("blur_0001.exr", "blur_0002.exr"):
+        for (chans, a), (_, b) in zip(_channels(local / name), _channels(remote / name)):
+            np.testing.assert_array_equal(a, b, err_msg=f"{name} {chans}")

@@ -155,7 +155,6 @@ def test_cryptomatte_ranks_are_summed_per_id_and_reranked():
 
 def test_cancel_returns_the_finished_steps():
     motion = _motion(3)
-    calls = {"n": 0}
     done_steps = []
 
     def progress(fraction, tile=None):
@@ -169,7 +168,27 @@ def test_cancel_returns_the_finished_steps():
     assert got.cancelled
     first = render(motion.steps[0], RenderSettings(processes=False, threads=1))
     np.testing.assert_allclose(got.radiance, first.radiance, rtol=1e-6, atol=1e-7)
-    del calls
+
+
+def test_the_light_forest_is_shared_while_the_lights_stand_still(monkeypatch):
+    from lightcuts_core.lightforest import LightForest
+    from lightcuts_core.motion import same_lights
+    base = testscenes.tiny_scene(16, 12)
+    held = [_moved(base, (0.1 * k, 0, 0)) for k in range(3)]          # the occluder moves, the lights not
+    assert same_lights(held[0], held[2])
+    moving = [_moved(base, (0, 0, 0), (0.1 * k, 0, 0)) for k in range(3)]
+    assert not same_lights(moving[0], moving[1])
+    builds = []
+    real = LightForest.build
+    monkeypatch.setattr(LightForest, "build", classmethod(lambda cls, *a, **kw: builds.append(1) or real(*a, **kw)))
+    settings = RenderSettings(processes=False, threads=1, error=0.0)
+    render_motion(MotionScene(held, np.zeros(3)), settings)
+    assert len(builds) == 1
+    got = render_motion(MotionScene(moving, np.zeros(3)), settings)
+    assert len(builds) == 4
+    want = np.mean([render(s, RenderSettings(reference=True, processes=False, threads=1)).radiance for s in moving],
+                   axis=0)
+    np.testing.assert_allclose(got.radiance, want, rtol=2e-5, atol=1e-6)
 
 
 def test_bad_motion_scenes_are_clear_errors():

@@ -7,6 +7,14 @@ samples (seeds 1 and 2; the matched-scene settings: direct light only,
 Gaussian 0.01 px pixel filter, so that the samples differ only by their
 time), averaged into tests/data/cycles_motion_<kind>.exr with the noise
 estimate in the header (make_cycles_refs.converge).
+
+    .venv/bin/python tests/data/make_motion_refs.py --check-lights
+
+measures (writes nothing) whether Cycles motion-blurs lights: the matched
+point-light scene with PointWarm moving 3 m along x per frame, Motion Blur
+on (1 frame from the frame), against the still at the shutter's centre and
+the mean of 5 stills over the shutter (Cycles, the same seed and samples);
+export/motion.py holds lights at the centre because the first is 0.
 """
 
 from __future__ import annotations
@@ -34,7 +42,10 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("kinds", nargs="*", default=list(motion_scenes.KINDS))
     ap.add_argument("--samples", type=int, default=SAMPLES)
+    ap.add_argument("--check-lights", action="store_true", help="measure whether Cycles blurs a moving light")
     args = ap.parse_args(argv)
+    if args.check_lights:
+        return check_lights()
     with tempfile.TemporaryDirectory() as tmp:
         for kind in args.kinds:
             def render(n, seed, kind=kind):
@@ -45,6 +56,36 @@ def main(argv=None):
                 bpy.ops.render.render(write_still=True)
                 return read_rgb(path)
             converge(render, f"motion_{kind}", args.samples, os.path.join(HERE, f"cycles_motion_{kind}.exr"))
+
+
+def check_lights(samples: int = 256):
+    import numpy as np
+    lum = np.array([0.2126, 0.7152, 0.0722])
+
+    def render(blur, subframe, tmp):
+        scene = matched_scenes.build_scene("point")
+        scene.render.resolution_x, scene.render.resolution_y = 32, 24
+        matched_scenes.cycles_settings(scene, samples, 1)
+        light = bpy.data.objects["PointWarm"]
+        x = light.location.x
+        motion_scenes._animate(light, "location", [(1, (x, light.location.y, light.location.z)),
+                                                   (2, (x + 3.0, light.location.y, light.location.z))])
+        scene.frame_set(1, subframe=subframe)
+        scene.render.use_motion_blur = blur
+        scene.render.motion_blur_shutter = 1.0
+        scene.render.motion_blur_position = "START"
+        path = os.path.join(tmp, f"light_{blur}_{subframe}.exr")
+        scene.render.filepath = path
+        bpy.ops.render.render(write_still=True)
+        return read_rgb(path) @ lum
+
+    with tempfile.TemporaryDirectory() as tmp:
+        blurred = render(True, 0.0, tmp)
+        centre = render(False, 0.5, tmp)
+        mean = np.mean([render(False, t, tmp) for t in (0.1, 0.3, 0.5, 0.7, 0.9)], axis=0)
+    for label, other in (("the still at the shutter's centre", centre), ("the mean of 5 stills", mean)):
+        print(f"Cycles, a light moving 3 m during the shutter, Motion Blur on against {label}: "
+              f"mean |difference| {100 * np.abs(blurred - other).mean() / blurred.mean():.2f}% of the mean")
 
 
 if __name__ == "__main__":
