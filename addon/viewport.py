@@ -402,7 +402,8 @@ class ViewportExport:
             fields[name] = np.concatenate([lights_dir[name], world_dir[name]]).astype(np.float32)
         # the lights' shapes and the world's map, seen by specular rays
         fields.update({k: v for k, v in self._lights.items() if k.startswith(("area_", "sphere_", "sun_"))})
-        fields.update({k: v for k, v in (self._world or {}).items() if k.startswith("world_env_")})
+        fields.update({k: v for k, v in (self._world or {}).items()
+                       if k.startswith(("world_env_", "world_visibility"))})
         from .export import linking
         fields.update(linking.scene_fields(self._set_inputs, self._lights, self._emitters,
                                            int(world_dir["directional_direction"].shape[0]),

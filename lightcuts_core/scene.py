@@ -75,6 +75,9 @@ _OPTIONAL_SCALARS = {"n_vpl": 0, "vpl_clamp": 0.0,
                      "camera_aperture_blades": 0, "camera_aperture_rotation": 0.0,
                      # the light group of the world's background seen (lightsets.py), -1: none
                      "world_light_group": -1,
+                     # the rays that see the world's background (AREA_* bits:
+                     # its Ray Visibility > Camera, Glossy, Transmission)
+                     "world_visibility": 7,
                      # panoramic cameras (camera_type "PANO", camera.panorama_directions):
                      # Cycles' type, the equirectangular ranges (radians), the
                      # fisheyes' fov (radians), lens and sensor after the fit (mm)
@@ -315,6 +318,7 @@ class Scene:
     object_visibility: np.ndarray | None = None      # (O,) int32 lightsets.OBJECT_* bits
     light_group_names: tuple = ()
     world_light_group: int = -1                      # the background seen goes to this group's pass
+    world_visibility: int = 7                        # AREA_* bits of the rays that see the background
     # lightsets.LightSets.of's cache ((rules,) once resolved; reset by validate)
     _light_sets: tuple | None = dataclasses.field(default=None, init=False, repr=False, compare=False)
 

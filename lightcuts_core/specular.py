@@ -41,7 +41,8 @@ point and spot lights' spheres or disks (Scene.sphere_*, light_shapes.py).
 Rays that escape see the suns' disks their visibility names (Scene.sun_*).
 
 Rays that miss see the world background (``Scene.world_color``, or the
-world's environment map, envmap.background_radiance); a camera
+world's environment map, envmap.background_radiance) if the world's Ray
+Visibility names them (``Scene.world_visibility``); a camera
 ray's background seen through alpha-cut surfaces alone keeps the pixel
 transparent (the pixel's alpha is 1 minus the weight that escapes that way).
 Camera rays are clipped by the planes clip_start and clip_end along the
@@ -303,8 +304,11 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
         # Misses: the world background.
         if missed.any():
             m = np.flatnonzero(missed)
-            np.add.at(background, sample[m], beta[m] * (world if getattr(scene, "world_env_image", None) is None
-                                                         else background_radiance(scene, dirn[m])))
+            # (seen by the rays the world's Ray Visibility names)
+            seen_bg = (int(getattr(scene, "world_visibility", 7)) & kind[m]) != 0
+            np.add.at(background, sample[m], beta[m] * seen_bg[:, None]
+                      * (world if getattr(scene, "world_env_image", None) is None
+                         else background_radiance(scene, dirn[m])))
             np.add.at(emission, sample[m], beta[m] * sun_radiance(scene, dirn[m], kind[m]))   # suns' disks
             s = m[straight[m]]
             np.add.at(escaped, sample[s], beta[s].mean(1))

@@ -195,8 +195,14 @@ def geometry_key(ob) -> LightKey:
 def set_inputs(depsgraph) -> SetInputs:
     from .mesh import GEOMETRY_TYPES
     scene = depsgraph.scene
-    world_key = (LightKey(group=str(getattr(scene.world, "lightgroup", "") or ""))
-                 if scene.world is not None else PLAIN)
+    world = scene.world
+    # the world's Ray Visibility > Diffuse / Glossy off: its lights light no
+    # diffuse / glossy lobe (Cycles 5.0.1, measured: Diffuse off leaves the
+    # floor of the matched world scene black; Shadow off changes nothing)
+    vis = getattr(world, "cycles_visibility", None)
+    world_key = (LightKey(group=str(getattr(world, "lightgroup", "") or ""),
+                          diffuse=bool(getattr(vis, "diffuse", True)), glossy=bool(getattr(vis, "glossy", True)))
+                 if world is not None else PLAIN)
     held = holdout_objects(depsgraph.view_layer)
     geometry = [ob for ob in depsgraph.objects if ob.type in GEOMETRY_TYPES]
     flags = {ob.name: object_flags(ob, held) for ob in geometry}

@@ -52,6 +52,7 @@ from __future__ import annotations
 import numpy as np
 
 from lightcuts_core import conversions, envmap
+from lightcuts_core.scene import AREA_CAMERA, AREA_GLOSSY, AREA_TRANSMISSION
 
 # colour spaces of byte images whose values are used as they are
 LINEAR_SPACES = ("Non-Color", "Linear Rec.709", "scene_linear", "Linear", "Raw")
@@ -307,7 +308,12 @@ def export_world(depsgraph, budget: int, seed: int):
     fields of Scene: the map seen by escaping rays}, warnings)."""
     world = depsgraph.scene.world
     radiance, env, warnings = world_light(world)
-    seen = {}
+    # the rays that see the background: its Ray Visibility (Cycles 5.0.1,
+    # measured: Camera off leaves the background black for camera rays)
+    vis = getattr(world, "cycles_visibility", None)
+    seen = {"world_visibility": int((AREA_CAMERA if getattr(vis, "camera", True) else 0)
+                                    | (AREA_GLOSSY if getattr(vis, "glossy", True) else 0)
+                                    | (AREA_TRANSMISSION if getattr(vis, "transmission", True) else 0))}
     if env is not None:
         # world_color: the map's mean (the albedo pass's background); rays
         # that escape see the map itself (envmap.background_radiance)
@@ -317,8 +323,8 @@ def export_world(depsgraph, budget: int, seed: int):
         if getattr(node, "interpolation", "Linear") not in ("Linear", "Closest"):
             warnings.append(f"World: Environment Texture '{node.name}': interpolation '{node.interpolation}' "
                             "is seen as Linear")
-        seen = {"world_env_image": env["image"], "world_env_lookup": np.asarray(env["lookup"], np.float32),
-                "world_env_scale": np.asarray(env["scale"], np.float32), "world_env_closest": np.int32(closest)}
+        seen.update({"world_env_image": env["image"], "world_env_lookup": np.asarray(env["lookup"], np.float32),
+                "world_env_scale": np.asarray(env["scale"], np.float32), "world_env_closest": np.int32(closest)})
     world_color = np.ascontiguousarray(radiance, np.float32)
     if not (radiance.max() > 0):
         return world_color, {**_empty(), **seen}, warnings

@@ -344,3 +344,28 @@ def test_environment_is_seen_as_the_map(addon, tmp_path):
     assert stats["pixels"] > 300
     assert stats["mean_rel_err"] <= 0.01 and abs(stats["bias"]) <= 0.005, stats
     assert flat["mean_rel_err"] > 0.1
+
+
+def test_world_ray_visibility_as_cycles(addon):
+    """The world's Ray Visibility as Cycles 5.0.1 renders it (measured on the
+    matched world scene): Camera off, a black background for camera rays;
+    Diffuse off, its lights light no diffuse lobe (the floor is black);
+    both on: neither (the test can fail)."""
+    import matched_scenes
+    from blender_scenes import render_with_lightcuts
+    scene = matched_scenes.build_scene("world")
+    scene.lightcuts.light_budget = 1024
+    plain = render_with_lightcuts(scene)["result"].radiance.astype(np.float64) @ LUM
+    sky = ~_geometry_mask(scene)
+    assert sky.sum() > 100 and plain[sky].min() > 0.1 and plain[~sky].mean() > 0.1
+    scene.world.cycles_visibility.camera = False
+    record = render_with_lightcuts(scene)
+    no_camera = record["result"].radiance.astype(np.float64) @ LUM
+    assert record["scene"].world_visibility == 6
+    assert no_camera[sky].max() == 0
+    np.testing.assert_allclose(no_camera[~sky], plain[~sky], rtol=1e-4, atol=1e-6)
+    scene.world.cycles_visibility.camera = True
+    scene.world.cycles_visibility.diffuse = False
+    no_diffuse = render_with_lightcuts(scene)["result"].radiance.astype(np.float64) @ LUM
+    assert no_diffuse[~sky].max() == 0
+    np.testing.assert_allclose(no_diffuse[sky], plain[sky], rtol=1e-6)
