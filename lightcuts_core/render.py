@@ -274,21 +274,33 @@ def _tile_batches(tile_id: np.ndarray, max_pixels: int) -> list:
 def _merge_paths(parts: list, starts: list, keep_camera_points: bool = True):
     """One specular.CameraPaths of batches of consecutive samples (parts[k]
     starting at sample starts[k]): sample indices shifted, arrays
-    concatenated in order (still sorted by sample)."""
+    concatenated in order (still sorted by sample). The parts are emptied
+    field by field as they are merged (the merge's peak is the parts plus
+    one merged field, not twice the paths)."""
     from .specular import CameraPaths, _concat_points
     if len(parts) == 1 and starts[0] == 0:
         return parts[0]
-    cat = np.concatenate
-    holdout = None if parts[0].holdout is None else cat([p.holdout for p in parts])
-    return CameraPaths(
-        sample=cat([p.sample + s for p, s in zip(parts, starts)]), primary=cat([p.primary for p in parts]),
-        points=_concat_points([p.points for p in parts]),
-        emission=cat([p.emission for p in parts]), background=cat([p.background for p in parts]),
-        alpha=cat([p.alpha for p in parts]), rays=int(sum(p.rays for p in parts)),
-        camera_hit=cat([p.camera_hit + s for p, s in zip(parts, starts)]),
-        camera_tri=cat([p.camera_tri for p in parts]),
-        camera_points=_concat_points([p.camera_points for p in parts]) if keep_camera_points else None,
-        holdout=holdout)
+
+    def merged(name, join=np.concatenate, shift=False):
+        values = [getattr(p, name) for p in parts]
+        if shift:
+            values = [v + s for v, s in zip(values, starts)]
+        out = join(values)
+        del values
+        for p in parts:
+            setattr(p, name, None)
+        return out
+
+    fields = dict(points=merged("points", _concat_points))
+    if keep_camera_points:
+        fields["camera_points"] = merged("camera_points", _concat_points)
+    for name in ("emission", "background", "alpha", "camera_tri", "primary"):
+        fields[name] = merged(name)
+    for name in ("sample", "camera_hit"):
+        fields[name] = merged(name, shift=True)
+    if parts[0].holdout is not None:
+        fields["holdout"] = merged("holdout")
+    return CameraPaths(rays=int(sum(p.rays for p in parts)), **fields)
 
 
 def shading_points(scene: Scene, tri_normal_geo: np.ndarray, origin, direction, hits) -> tuple:
