@@ -12,7 +12,7 @@ nodes (vectorised in the core, Cycles' semantics):
   name), Geometry (Position, Normal, True Normal, Incoming), Value, RGB;
 - textures: Image Texture (flat projection; Linear/Closest; Repeat,
   Extend, Clip, Mirror; sRGB / Non-Color / linear; UDIM tiles read from
-  their files, TextureTable.tiles), Checker, Gradient;
+  their files or packed data, TextureTable.tiles), Checker, Gradient;
 - converters and colour: Mapping, Math, Vector Math, Mix (float, vector,
   colour with the common blend modes), Color Ramp, RGB Curves,
   Separate/Combine XYZ and Color (RGB mode), Invert, Hue/Saturation/Value,
@@ -97,43 +97,55 @@ class TextureTable:
 
     def tiles(self, image):
         """[[tile number, texture index], ...] of a UDIM image, each tile read
-        once from its file (the image's path with <UDIM> -> 1001..., or
-        <UVTILE> -> u1_v1...; loaded as a plain image and read in the UDIM
-        image's colour space), or (None, reason) when its tiles' pixels
-        cannot be read (packed tiles, a missing file: Blender's Python API
-        gives only the first tile's pixels)."""
+        once (Blender's Python API gives only the first tile's pixels): from
+        its packed data, or from its file (the image's path with <UDIM> ->
+        1001..., or <UVTILE> -> u1_v1...), loaded as a plain image and read
+        in the UDIM image's colour space, with the reasons for the tiles
+        that cannot be read (a missing file: left out, so magenta) or None;
+        (None, reason) when none can be read."""
         key = ("tiles", image.as_pointer())
         if key in self.index_of:
             return self.index_of[key]
         import os
+        import tempfile
 
         import bpy
-        result = None
-        if image.packed_file is not None or len(getattr(image, "packed_files", ())) > 0:
-            result = (None, "its tiles are packed")
+        packed = {int(pf.tile_number): pf for pf in getattr(image, "packed_files", ())
+                  if pf.packed_file is not None and int(getattr(pf, "view", 0)) == 0}
         path = bpy.path.abspath(image.filepath_raw or image.filepath, library=image.library)
-        if result is None and "<UDIM>" not in path and "<UVTILE>" not in path:
+        result = None
+        if not packed and "<UDIM>" not in path and "<UVTILE>" not in path:
             result = (None, f"its path '{image.filepath}' has no <UDIM> or <UVTILE> token")
-        if result is None:
-            table = []
-            for tile in image.tiles:
+        with tempfile.TemporaryDirectory(prefix="lc-udim-") as tmp:
+            table, missing = [], []
+            for tile in (image.tiles if result is None else ()):
                 n = int(tile.number)
                 tu, tv = (n - 1001) % 10, (n - 1001) // 10
-                tile_path = path.replace("<UDIM>", str(n)).replace("<UVTILE>", f"u{tu + 1}_v{tv + 1}")
+                if n in packed:
+                    # the packed bytes into a file of the tile's format
+                    ext = os.path.splitext(packed[n].filepath or path)[1] or ".png"
+                    tile_path = os.path.join(tmp, f"tile{n}{ext}")
+                    with open(tile_path, "wb") as f:
+                        f.write(packed[n].packed_file.data)
+                else:
+                    tile_path = path.replace("<UDIM>", str(n)).replace("<UVTILE>", f"u{tu + 1}_v{tv + 1}")
                 if not os.path.exists(tile_path):
-                    result = (None, f"tile {n}'s file '{tile_path}' is missing")
-                    break
+                    missing.append(f"tile {n}'s file '{tile_path}' is missing")
+                    continue
                 loaded = bpy.data.images.load(tile_path, check_existing=False)
                 try:
                     loaded.colorspace_settings.name = image.colorspace_settings.name
                     if loaded.size[0] * loaded.size[1] == 0:
-                        result = (None, f"tile {n}'s file '{tile_path}' has no pixels")
-                        break
+                        missing.append(f"tile {n}'s file '{tile_path}' has no pixels")
+                        continue
                     table.append([n, self._add(f"{image.name}.{n}", loaded, image)])
                 finally:
                     bpy.data.images.remove(loaded)
-            if result is None:
-                result = (table, None)
+        if result is None:
+            # (a tile that cannot be read is Cycles' missing texture, magenta;
+            # measured: tile 1011's file removed, Cycles 5.0.1 draws it magenta)
+            result = (table, "; ".join(missing) + ": rendered magenta, as Cycles' missing texture"
+                      if missing else None) if table else (None, "; ".join(missing) or "it has no tiles")
         self.index_of[key] = result
         return result
 
@@ -437,6 +449,8 @@ class ProgramBuilder:
             if tiles is None:
                 self.problems.append(f"UDIM image '{image.name}' of {node.name}: only the first tile is "
                                      f"rendered ({why})")
+            elif why:
+                self.problems.append(f"UDIM image '{image.name}' of {node.name}: {why}")
         if node.projection != 'FLAT':
             self.problems.append(f"projection {node.projection} of {node.name} is not supported (flat)")
         idx = self.textures.index(image)
