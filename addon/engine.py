@@ -195,6 +195,7 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
                     depsgraph, props, self.frame_set,
                     lambda dg, p, cam: export_scene(dg, p, camera_object=cam), camera_object=self.camera_override)
                 exported, motion = exported_motion.main, exported_motion.motion
+                LAST_RENDER["motion_full_exports"] = exported_motion.full_exports
                 export_warnings = exported_motion.warnings
             else:
                 # (previews render through Blender's camera override)

@@ -21,7 +21,11 @@ steps (intern/cycles/blender/sync.cpp, sync_motion).
   * the warnings, materials, passes' metadata.
 - Every other object, its deformation (Deformation Blur on, Cycles'
   default) and the camera are exported at each shutter time
-  (``scene.frame_set(frame, subframe)`` through the render engine). Cycles
+  (``scene.frame_set(frame, subframe)`` through the render engine) by
+  ``export_step``: the geometry, the camera and the emissive triangles'
+  lights only, with the main export's material table (materials are not
+  converted, textures not read again); every other array of the step's
+  Scene is the main's own. Cycles
   interpolates 2^(motion_steps-1)*2+1 positions per object; Lightcuts
   evaluates the animation at each of its shutter times instead (the same
   image for motion linear over the shutter).
@@ -87,11 +91,14 @@ def shutter_offsets(scene, steps: int) -> tuple[np.ndarray, float]:
 @dataclasses.dataclass
 class MotionExport:
     """motion: the MotionScene; main: the ExportResult at the shutter's
-    centre; warnings: the main export's and the motion blur's."""
+    centre; warnings: the main export's and the motion blur's;
+    full_exports: the times exported in full (a material appearing only
+    then), the others by export_step."""
 
     motion: MotionScene
     main: object
     warnings: list
+    full_exports: int = 0     # shutter times exported in full (export_step could not)
 
 
 def _split_time(t: float) -> tuple[int, float]:
@@ -145,7 +152,14 @@ def _step_scene(step, main, step_stats, main_stats, held_objects, camera_moves):
             return step, "the light sets differ at the shutter times"
     if not camera_moves:
         fields.update({name: getattr(main, name) for name in CAMERA_FIELDS})
+    return _hold_objects(dataclasses.replace(step, **fields), main, held_objects)
+
+
+def _hold_objects(step, main, held_objects):
+    """The triangles of the objects held (Motion Blur off) put back where
+    the main export has them. Returns (scene, problem or None)."""
     problem = None
+    fields = {}
     if held_objects:
         verts, normals = step.tri_vertices.copy(), step.tri_normals.copy()
         for name in sorted(held_objects):
@@ -160,6 +174,44 @@ def _step_scene(step, main, step_stats, main_stats, held_objects, camera_moves):
             normals[rows_step] = main.tri_normals[rows_main]
         fields.update(tri_vertices=verts, tri_normals=normals)
     return dataclasses.replace(step, **fields), problem
+
+
+def export_step(depsgraph, main, camera_object=None, camera_moves=True):
+    """The Scene at the depsgraph's current time as the main export (an
+    ExportResult with its parts) plus what moves: the geometry (the main's
+    material table: nothing converted or read again), the camera (when it
+    moves), the emissive triangles' lights and the light sets over them;
+    lamps, the world, materials and textures are the main's own arrays
+    (shared, not copied). Returns (Scene or None when a material the main
+    export lacks appears: then a full export is needed, warnings)."""
+    from . import linking
+    from .camera import export_camera
+    from .emission import export_emission
+    from .mesh import export_meshes
+    parts, base = main.parts, main.scene
+    n_materials = len(parts.materials.infos)
+    meshes = export_meshes(depsgraph, parts.materials, parts.extra_attributes)
+    warnings = list(meshes.warnings)
+    if len(parts.materials.infos) != n_materials or meshes.tri_vertices.shape[0] == 0:
+        return None, warnings
+    fields = dict(tri_vertices=meshes.tri_vertices, tri_normals=meshes.tri_normals,
+                  tri_material=meshes.tri_material, tri_object=meshes.tri_object, object_names=meshes.object_names,
+                  object_pass_index=meshes.object_pass_index, corner_attributes=meshes.attributes)
+    if camera_moves:
+        camera_fields, camera_warnings = export_camera(depsgraph.scene, base.width, base.height, camera_object)
+        fields.update(camera_fields)
+        warnings += camera_warnings
+    emitters, emission_warnings = export_emission(meshes.tri_vertices, meshes.tri_material,
+                                                  parts.materials.emission(), base.mat_names,
+                                                  parts.emission_budget, parts.seed)
+    warnings += emission_warnings
+    lamps = base.oriented_position.shape[0] - int(main.stats.get("emitters", 0))
+    for name in ("oriented_position", "oriented_normal", "oriented_intensity"):
+        fields[name] = np.ascontiguousarray(np.concatenate([getattr(base, name)[:lamps], emitters[name]]),
+                                            np.float32)
+    fields.update(linking.scene_fields(parts.set_inputs, parts.light_arrays, emitters, parts.n_world,
+                                       meshes.object_names, meshes.tri_object))
+    return dataclasses.replace(base, **fields), warnings
 
 
 def export_motion(depsgraph, props, frame_set, export, camera_object=None, steps: int | None = None) -> MotionExport:
@@ -184,16 +236,24 @@ def export_motion(depsgraph, props, frame_set, export, camera_object=None, steps
         lights_centre = _light_matrices(depsgraph)
         moved_lights = set()
         scenes = []
+        full = 0
         for offset in offsets:
             frame_set(*_split_time(t0 + float(offset)))
-            step = export(depsgraph, props, camera_object)
-            for message in step.warnings:
+            lc, step_warnings = (export_step(depsgraph, main, camera_object, camera_moves)
+                                 if main.parts is not None else (None, []))
+            if lc is not None:
+                lc, problem = _hold_objects(lc, main.scene, held)
+            else:     # (a full export: a material appears only at this time)
+                step = export(depsgraph, props, camera_object)
+                step_warnings = step.warnings
+                full += 1
+                lc, problem = _step_scene(step.scene, main.scene, step.stats, main.stats, held, camera_moves)
+            for message in step_warnings:
                 if message not in warnings:
                     warnings.append(message)
             for name, m in _light_matrices(depsgraph).items():
                 if name in lights_centre and not np.allclose(m, lights_centre[name], rtol=0, atol=1e-6):
                     moved_lights.add(name)
-            lc, problem = _step_scene(step.scene, main.scene, step.stats, main.stats, held, camera_moves)
             if problem and problem not in warnings:
                 warnings.append(problem)
             scenes.append(lc.validate())
@@ -203,4 +263,4 @@ def export_motion(depsgraph, props, frame_set, export, camera_object=None, steps
         warnings.append(f"Light '{name}': it moves during the shutter; rendered where it is at the shutter's "
                         "centre, as Cycles renders lights (not motion blurred)")
     times = np.asarray(offsets, np.float64)
-    return MotionExport(MotionScene(scenes, times, nearest_step(times - delta)), main, warnings)
+    return MotionExport(MotionScene(scenes, times, nearest_step(times - delta)), main, warnings, full)

@@ -27,10 +27,28 @@ _VECTOR_FIELDS = {"omni_position", "omni_intensity", "omni_spot_axis", "oriented
 
 
 @dataclasses.dataclass
+class ExportParts:
+    """What a motion step's export (motion.export_step) reuses from the
+    main export: the material table (materials converted, textures read),
+    the lamps' arrays (their light-set keys), the world's directional light
+    count, the light-set inputs, the extra mesh attributes, the emission
+    budget and seed."""
+
+    materials: MaterialTable
+    light_arrays: dict
+    n_world: int
+    set_inputs: object
+    extra_attributes: tuple
+    emission_budget: int
+    seed: int
+
+
+@dataclasses.dataclass
 class ExportResult:
     scene: Scene
     warnings: list
     stats: dict  # triangles, instances, lights per group, time_<part> seconds
+    parts: ExportParts | None = None
 
 
 def _empty_field(name):
@@ -98,7 +116,8 @@ def _export_scene(depsgraph, settings, width, height, warnings, camera_object=No
     materials = MaterialTable()
     # the UV pass reads the active render UV map of every mesh
     uv_pass = bool(getattr(depsgraph.view_layer, "use_pass_uv", False))
-    meshes = export_meshes(depsgraph, materials, (UV_PASS,) if uv_pass else ())
+    extra_attributes = (UV_PASS,) if uv_pass else ()
+    meshes = export_meshes(depsgraph, materials, extra_attributes)
     warnings += meshes.warnings
     warnings += materials.warnings
     warnings += materials.textures.warnings
@@ -152,8 +171,9 @@ def _export_scene(depsgraph, settings, width, height, warnings, camera_object=No
     # light sets (linking.py): the lights' keys (emitters: plain; the
     # world's lights: its light group) and the objects' Ray Visibility
     from . import linking
-    set_fields = linking.scene_fields(linking.set_inputs(depsgraph), light_arrays, emitters,
-                                      int(world_dir["directional_direction"].shape[0]), meshes.object_names,
+    set_inputs = linking.set_inputs(depsgraph)
+    n_world = int(world_dir["directional_direction"].shape[0])
+    set_fields = linking.scene_fields(set_inputs, light_arrays, emitters, n_world, meshes.object_names,
                                       meshes.tri_object)
 
     lc_scene = Scene(
@@ -200,4 +220,6 @@ def _export_scene(depsgraph, settings, width, height, warnings, camera_object=No
         textures=len(materials.textures.textures), texture_reads=materials.textures.reads,
         time_camera=t1 - t0, time_meshes=t2 - t1, time_lights=t3 - t2,
         time_emission=t4 - t3, time_assemble=t5 - t4, time_total=t5 - t0)
-    return ExportResult(lc_scene, warnings, stats)
+    parts = ExportParts(materials, light_arrays, n_world, set_inputs, extra_attributes,
+                        int(getattr(settings, "emission_budget", 1024)), seed)
+    return ExportResult(lc_scene, warnings, stats, parts)

@@ -57,6 +57,7 @@ def test_motion_blur_matches_cycles(addon, kind):
     scene, record = _render(kind)
     motion = record["motion"]
     assert motion is not None and len(motion.steps) == MOTION_STEPS
+    assert record["motion_full_exports"] == 0      # (every time by export_step)
     assert scene.frame_current == motion_scenes.FRAME and scene.frame_subframe == 0.0   # (restored)
     img = record["result"].radiance.astype(np.float64)
     assert record["stats"].samples == MOTION_STEPS * scene.render.resolution_x * scene.render.resolution_y
@@ -129,3 +130,40 @@ def test_view_layer_motion_blur_off_renders_a_still(addon):
     record = render_with_lightcuts(scene)
     assert record["motion"] is None
     assert record["stats"].motion_steps == 0
+
+
+def test_emissive_mesh_lights_move_and_the_rest_is_shared(addon):
+    """An emissive box's lights move with it (Cycles blurs emissive meshes:
+    they are geometry); lamps stay; materials and textures are the main
+    export's own arrays in every step (export_step: nothing converted again)."""
+    scene = motion_scenes.build_motion_scene("object")
+    mat = bpy.data.materials.new("Glow")
+    nodes = mat.node_tree.nodes
+    out = next(n for n in nodes if n.bl_idname == 'ShaderNodeOutputMaterial')
+    emit = nodes.new('ShaderNodeEmission')
+    emit.inputs["Strength"].default_value = 2.0
+    mat.node_tree.links.new(emit.outputs[0], out.inputs["Surface"])
+    box = bpy.data.objects["BoxA"]
+    box.data.materials.clear()
+    box.data.materials.append(mat)
+    scene.lightcuts.emission_budget = 64
+    scene.lightcuts.motion_steps = 4
+    scene.lightcuts.error = 0.0
+    record = render_with_lightcuts(scene)
+    assert record["motion_full_exports"] == 0
+    main, steps = record["scene"], record["motion"].steps
+    n_emit = record["export_stats"]["emitters"]
+    assert n_emit > 0
+    lamps = main.n_oriented - n_emit
+    xs = []
+    for step in steps:
+        assert step.mat_diffuse is main.mat_diffuse and step.mat_names is main.mat_names
+        assert step.n_oriented == main.n_oriented
+        np.testing.assert_array_equal(step.oriented_position[:lamps], main.oriented_position[:lamps])
+        # the emitters lie on the box where it is at this time
+        box_x = step.tri_vertices[step.tri_object == step.object_names.index("BoxA")][..., 0]
+        x = step.oriented_position[lamps:, 0]
+        assert box_x.min() - 2e-3 <= x.min() and x.max() <= box_x.max() + 2e-3   # (lights sit off the surface)
+        xs.append(box_x.mean())
+    np.testing.assert_allclose(np.diff(xs), 0.12, atol=1e-5)     # 0.6 m/frame, 0.2 frames apart
+    assert steps[-1].oriented_position[lamps:, 0].min() > steps[0].oriented_position[lamps:, 0].max() - 0.8
