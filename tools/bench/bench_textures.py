@@ -4,14 +4,18 @@ every material a node program: an image texture (512 x 512, mip-mapped,
 UV-mapped in metres) on its colour through a Mapping rotation and a Color
 Ramp mix, and a tangent-space normal map (512 x 512). Prints both render
 times, the surface-evaluation time inside the textured one, and the
-overhead (issue 13's target: <= 15%).
+overhead (issue 13's target: <= 15%) against the plain scene and
+against the same node programs with the plain colours and no normal map
+("plain nodes": the same Diffuse and Glossy (GGX) BSDF nodes, so only
+the textures, the normal map and their nodes differ).
 
-    .venv/bin/python tools/bench/bench_textures.py [--width 320 --height 240] [--lights 1000] [--repeat 2]
+    .venv/bin/python tools/bench/bench_textures.py [--width 320 --height 240] [--lights 1000] [--repeat 2] [--split]
 
-Both renders use the same settings (block cuts, visibility grid off so no
-cache is involved, worker processes off: the shading points are made in
-this process either way). The times are the render's wall times, best of
---repeat, the two scenes interleaved (the machine's load drifts).
+(--split: also textures only and the normal map only.) Every render uses
+the same settings (block cuts, visibility grid off so no cache is
+involved, worker processes off: the shading points are made in this
+process either way). The times are the render's wall times and process
+CPU, best of --repeat, the scenes interleaved (the machine's load drifts).
 """
 
 from __future__ import annotations
@@ -47,36 +51,49 @@ def _images(n=512, seed=1):
     return ImageTexture("wood", np.clip(wood, 0, 1)), ImageTexture("ridges", normal)
 
 
-def _program(base_colour, specular, exponent):
+def _program(base_colour, specular, exponent, textures=True, normal_map=True):
     """uv -> Mapping (rotation 20 deg, scale 1.5) -> wood texture; a Color
     Ramp on its luminance mixed in; the normal map; a Diffuse BSDF (plus the
-    material's own glossy lobe, as in the plain scene)."""
+    material's own glossy lobe, as in the plain scene, a Glossy BSDF: GGX).
+    textures False: the material's plain colour instead of the texture
+    chain; normal_map False: the interpolated normal."""
     ramp = np.linspace(0, 1, 256)[:, None] * np.array([[1.0, 0.9, 0.8, 1.0]]) + np.array([[0.1, 0.1, 0.1, 0]])
-    ops = [
-        sn.Op("attribute", 0, [], {"name": "uv:"}),
-        sn.Op("mapping", 1, [0, [0.0, 0.0, 0.0], [0.0, 0.0, math.radians(20)], [1.5, 1.5, 1.0]], {"type": "POINT"}),
-        sn.Op("tex_image", 2, [1], {"texture": 0, "interpolation": "Linear", "extension": "REPEAT",
-                                    "footprint_attr": "uv:", "footprint_scale": 1.5}),
-        sn.Op("to_float", 4, [2], {"mode": "color"}),
-        sn.Op("table", 5, [4], {"table": np.clip(ramp, 0, 1).tolist(), "mode": "ramp"}),
-        sn.Op("mix", 6, [[0.3], 2, 5], {"data_type": "RGBA", "blend": "MULTIPLY"}),
-        sn.Op("mix", 7, [[0.5], 6, [float(c) for c in base_colour]], {"data_type": "RGBA", "blend": "MIX"}),
-        sn.Op("tex_image", 8, [0], {"texture": 1, "interpolation": "Linear", "extension": "REPEAT",
-                                    "footprint_attr": "uv:"}),
-        sn.Op("normal_map", 10, [[1.0], 8], {"tangent": "tangent:"}),
-        sn.Op("bsdf_diffuse", 11, [7, 10]),
-    ]
+    ops = [sn.Op("attribute", 0, [], {"name": "uv:"})] if textures or normal_map else []
+    colour = [float(c) for c in base_colour]
+    if textures:
+        ops += [
+            sn.Op("mapping", 1, [0, [0.0, 0.0, 0.0], [0.0, 0.0, math.radians(20)], [1.5, 1.5, 1.0]],
+                  {"type": "POINT"}),
+            sn.Op("tex_image", 2, [1], {"texture": 0, "interpolation": "Linear", "extension": "REPEAT",
+                                        "footprint_attr": "uv:", "footprint_scale": 1.5}),
+            sn.Op("to_float", 4, [2], {"mode": "color"}),
+            sn.Op("table", 5, [4], {"table": np.clip(ramp, 0, 1).tolist(), "mode": "ramp"}),
+            sn.Op("mix", 6, [[0.3], 2, 5], {"data_type": "RGBA", "blend": "MULTIPLY"}),
+            sn.Op("mix", 7, [[0.5], 6, colour], {"data_type": "RGBA", "blend": "MIX"}),
+        ]
+        colour = 7
+    normal = None
+    if normal_map:
+        ops += [
+            sn.Op("tex_image", 8, [0], {"texture": 1, "interpolation": "Linear", "extension": "REPEAT",
+                                        "footprint_attr": "uv:"}),
+            sn.Op("normal_map", 10, [[1.0], 8], {"tangent": "tangent:"}),
+        ]
+        normal = 10
+    ops.append(sn.Op("bsdf_diffuse", 11, [colour, normal]))
     if np.max(specular) > 0:
         alpha = math.sqrt(2.0 / (float(exponent) + 2.0))            # n = 2 / alpha^2 - 2
-        ops.append(sn.Op("bsdf_glossy", 12, [[float(c) for c in specular], [math.sqrt(alpha)], 10]))
+        ops.append(sn.Op("bsdf_glossy", 12, [[float(c) for c in specular], [math.sqrt(alpha)], normal]))
         ops.append(sn.Op("add_shader", 13, [11, 12]))
         return sn.Program(ops, 14, 13, ["uv:", "tangent:"], [0, 1])
     return sn.Program(ops, 12, 11, ["uv:", "tangent:"], [0, 1])
 
 
-def textured(scene):
+def textured(scene, textures=True, normal_map=True):
     """The same scene with every material a node program (see module doc):
-    UVs = the two world axes of each triangle's plane, in metres."""
+    UVs = the two world axes of each triangle's plane, in metres.
+    textures / normal_map: see _program (both False: the materials' plain
+    colours through the same BSDF nodes)."""
     v = scene.tri_vertices
     n = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
     axis = np.argmax(np.abs(n), axis=1)                       # drop the normal's axis
@@ -87,7 +104,7 @@ def textured(scene):
     tangent[..., 3] = 1.0
     scene.corner_attributes = {"uv:": uv, "tangent:": tangent}
     scene.textures = list(_images())
-    scene.mat_program = tuple(_program(c, s, e).to_json()
+    scene.mat_program = tuple(_program(c, s, e, textures, normal_map).to_json()
                               for c, s, e in zip(scene.mat_diffuse, scene.mat_specular, scene.mat_exponent))
     scene.programs = None
     return scene.validate()
@@ -122,39 +139,54 @@ def timed_render(scene, settings, repeat):
         renderer.close()
 
 
+# The renders: name, (textures, normal_map) or None for the scene's own
+# plain materials (Phong glossy lobe, no node program).
+VARIANTS = {
+    "plain": None,
+    "plain nodes": (False, False),
+    "textured": (True, True),
+    "textures only": (True, False),
+    "normal map only": (False, True),
+}
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--width", type=int, default=320)
     ap.add_argument("--height", type=int, default=240)
     ap.add_argument("--lights", type=int, default=1000)
     ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--split", action="store_true",
+                    help="also render textures only and the normal map only")
     args = ap.parse_args(argv)
     settings = RenderSettings(visibility_grid=False, processes=False)
-    plain = testscenes.room_with_point_lights(args.lights, args.width, args.height)
-    tex = textured(testscenes.room_with_point_lights(args.lights, args.width, args.height))
-    # interleaved (plain, textured, plain, ...): the machine's load drifts
-    best, cpus = {}, {"plain": [], "textured": []}
+    names = list(VARIANTS)[:3] + (list(VARIANTS)[3:] if args.split else [])
+    scenes = {}
+    for name in names:
+        scene = testscenes.room_with_point_lights(args.lights, args.width, args.height)
+        scenes[name] = scene if VARIANTS[name] is None else textured(scene, *VARIANTS[name])
+    # interleaved (plain, plain nodes, textured, ...): the machine's load drifts
+    best, cpus = {}, {name: [] for name in names}
     for _ in range(args.repeat):
-        for name, scene in (("plain", plain), ("textured", tex)):
-            t, spent, result, cpu = timed_render(scene, settings, 1)
+        for name in names:
+            t, spent, result, cpu = timed_render(scenes[name], settings, 1)
             cpus[name].append(cpu)
             if name not in best or t < best[name][0]:
                 best[name] = (t, spent, result)
-    t_plain, s_plain, r_plain = best["plain"]
-    t_tex, s_tex, r_tex = best["textured"]
-    overhead = (t_tex - t_plain) / t_plain
-    c_plain, c_tex = min(cpus["plain"]), min(cpus["textured"])
-    print(f"{args.width}x{args.height}, {args.lights} lights: plain colours {t_plain:.2f} s "
-          f"(surfaces {s_plain:.3f} s), textured + normal-mapped + nodes {t_tex:.2f} s "
-          f"(surfaces {s_tex:.3f} s, {100 * s_tex / t_tex:.1f}% of the render); "
-          f"overhead {100 * overhead:+.1f}% (target <= 15%); cut mean {r_plain.stats.cut_mean:.1f} vs "
-          f"{r_tex.stats.cut_mean:.1f}, shadow rays/px {r_plain.stats.shadow_rays_per_pixel:.1f} vs "
-          f"{r_tex.stats.shadow_rays_per_pixel:.1f}")
-    print(f"process CPU (both threads; steadier than wall time on a shared machine), best of "
-          f"{args.repeat}: plain {c_plain:.2f} s, textured {c_tex:.2f} s, overhead "
-          f"{100 * (c_tex - c_plain) / c_plain:+.1f}%; every run: plain "
-          + ", ".join(f"{c:.2f}" for c in cpus["plain"]) + "; textured "
-          + ", ".join(f"{c:.2f}" for c in cpus["textured"]))
+    t_plain = best["plain"][0]
+    for name in names:
+        t, spent, result = best[name]
+        print(f"{args.width}x{args.height}, {args.lights} lights, {name}: {t:.2f} s wall "
+              f"({100 * (t - t_plain) / t_plain:+.1f}% against plain; surfaces {spent:.3f} s), "
+              f"cut mean {result.stats.cut_mean:.1f}, shadow rays/px {result.stats.shadow_rays_per_pixel:.1f}")
+    cpu = {name: min(c) for name, c in cpus.items()}
+    print(f"process CPU (both threads; steadier than wall time on a shared machine), best of {args.repeat}: "
+          + ", ".join(f"{name} {cpu[name]:.2f} s" for name in names))
+    for base in ("plain", "plain nodes"):
+        print(f"overhead (target <= 15%) against {base}: "
+              + ", ".join(f"{name} {100 * (cpu[name] - cpu[base]) / cpu[base]:+.1f}%"
+                          for name in names if name not in ("plain", base)))
+    print("every run: " + "; ".join(f"{name} " + ", ".join(f"{c:.2f}" for c in cpus[name]) for name in names))
 
 
 if __name__ == "__main__":
