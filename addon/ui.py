@@ -144,6 +144,35 @@ class LIGHTCUTS_RENDER_PT_motion_blur_curve(LightcutsPanel, bpy.types.Panel):
         layout.template_curve_mapping(rd, "motion_blur_shutter_curve")
 
 
+class LIGHTCUTS_OBJECT_PT_motion_blur(LightcutsPanel, bpy.types.Panel):
+    """Object Properties > Motion Blur: the object's (and a camera's) own
+    Motion Blur and Deformation switches, Cycles' settings (ob.cycles),
+    which the motion export honours (Deformation off only warns)."""
+    bl_idname = "LIGHTCUTS_OBJECT_PT_motion_blur"
+    bl_label = "Motion Blur"
+    bl_context = "object"
+    bl_options = {'DEFAULT_CLOSED'}
+
+    @classmethod
+    def poll(cls, context):
+        ob = context.object
+        return (super().poll(context) and ob is not None and getattr(ob, "cycles", None) is not None
+                and ob.type in {'MESH', 'CURVE', 'SURFACE', 'FONT', 'META', 'CAMERA'})
+
+    def draw_header(self, context):
+        rd = context.scene.render
+        self.layout.active = rd.use_motion_blur
+        self.layout.prop(context.object.cycles, "use_motion_blur", text="")
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        ob = context.object
+        layout.active = context.scene.render.use_motion_blur and ob.cycles.use_motion_blur
+        if ob.type != 'CAMERA':
+            layout.prop(ob.cycles, "use_deform_motion", text="Deformation")
+
+
 class LIGHTCUTS_VIEWLAYER_PT_passes(LightcutsPanel, bpy.types.Panel):
     bl_idname = "LIGHTCUTS_VIEWLAYER_PT_passes"
     bl_label = "Lightcuts Passes"
@@ -167,7 +196,8 @@ class LIGHTCUTS_VIEWLAYER_PT_passes(LightcutsPanel, bpy.types.Panel):
 
 
 classes = (LIGHTCUTS_RENDER_PT_settings, LIGHTCUTS_RENDER_PT_viewport, LIGHTCUTS_RENDER_PT_indirect,
-           LIGHTCUTS_RENDER_PT_motion_blur, LIGHTCUTS_RENDER_PT_motion_blur_curve, LIGHTCUTS_VIEWLAYER_PT_passes)
+           LIGHTCUTS_RENDER_PT_motion_blur, LIGHTCUTS_RENDER_PT_motion_blur_curve, LIGHTCUTS_OBJECT_PT_motion_blur,
+           LIGHTCUTS_VIEWLAYER_PT_passes)
 
 
 # Built-in panels that apply to this engine. Those drawn for

@@ -123,6 +123,9 @@ def test_builtin_panels_reused(addon):
     from lightcuts_addon import ui
     assert ui.LIGHTCUTS_RENDER_PT_settings.COMPAT_ENGINES == {'LIGHTCUTS'}
     assert hasattr(bpy.types, "LIGHTCUTS_RENDER_PT_settings")
+    for name in ("LIGHTCUTS_RENDER_PT_motion_blur", "LIGHTCUTS_RENDER_PT_motion_blur_curve",
+                 "LIGHTCUTS_OBJECT_PT_motion_blur"):     # (the motion blur settings it honours)
+        assert hasattr(bpy.types, name), name
     assert hasattr(bpy.types, "LIGHTCUTS_VIEWLAYER_PT_passes")
 
 

@@ -199,3 +199,17 @@ def test_bad_motion_scenes_are_clear_errors():
         MotionScene([scene, scene], np.zeros(3)).validate()
     with pytest.raises(SceneError, match="16x12"):
         MotionScene([scene, testscenes.tiny_scene(8, 6)], np.zeros(2)).validate()
+
+
+def test_a_region_renders_only_its_pixels_at_every_time():
+    from lightcuts_core.camera import region_pixels
+    motion = _motion(3)
+    settings = RenderSettings(processes=False, threads=1, error=0.0)
+    full = render_motion(motion, settings)
+    region = region_pixels(5, 4, 21, 17)
+    got = render_motion(motion, settings, pixels=region)
+    assert got.stats.samples == 3 * len(region) and got.stats.pixels == len(region)
+    np.testing.assert_allclose(got.radiance[4:17, 5:21], full.radiance[4:17, 5:21], rtol=1e-6, atol=1e-7)
+    outside = np.ones(got.radiance.shape[:2], bool)
+    outside[4:17, 5:21] = False
+    assert not got.radiance[outside].any() and not got.cut_size[outside].any()
