@@ -22,8 +22,8 @@ of every benchmark scene. Here the frame decides:
    rays and how many were blocked. The grid can only save refinements
    below blocked rays: when fewer than MIN_BLOCKED_FRACTION of them are
    blocked, no cell is built (the default cube: 0 blocked). Otherwise the
-   pilot cells are built (CPU seconds per cell, ``cost``) and shaded again
-   with them. Both sides are counted work, not timings, so that the same
+   pilot cells are built (``cost``) and shaded again with them (unless
+   they hold no mark at all). Both sides are counted work, not timings, so that the same
    scene and view build the same cells on every machine and every run
    (a timed decision gave a farm's machines different cells, cut sizes
    and, in principle, images): ``cost`` is the shadow rays the build
@@ -272,10 +272,11 @@ def _pilot(scene, forest, tracer, points, point_cell, cells, per_cell, shade, ca
                              time.process_time() - c0), None, pick)
     grid = VisibilityGrid.build(scene, forest, tracer, cancel=cancel, cells=pick)
     cost = grid.stats["rays"] / max(pick.size, 1)       # shadow rays per built cell
-    with_grid = shade(index, grid, tracer)
+    # (no mark in any pilot cell: nothing can change, no second shading)
+    removed = 0.0                                       # cut nodes the grid removes, summed over the points
+    if grid.marks.any():
+        removed = float(np.sum(plain.cut_size) - np.sum(shade(index, grid, tracer).cut_size))
     # saving per point = (cut nodes removed per point) x NODE_COST_IN_RAYS
-    cut_plain = float(np.mean(plain.cut_size)) if index.size else 0.0
-    cut_grid = float(np.mean(with_grid.cut_size)) if index.size else 0.0
-    saving = (cut_plain - cut_grid) * NODE_COST_IN_RAYS
+    saving = removed / max(index.size, 1) * NODE_COST_IN_RAYS
     return (PilotFigures(blocked, cost, saving, int(index.size), int(pick.size), time.process_time() - c0),
             grid, pick)

@@ -257,3 +257,26 @@ def test_the_same_frame_builds_the_same_cells_every_run(tmp_path):
     assert np.array_equal(a.radiance, b.radiance)
     assert a.stats.visibility_grid and b.stats.visibility_grid
     assert a.stats.visibility_frame.cells_built == b.stats.visibility_frame.cells_built > 0
+
+
+def test_pilot_cells_without_a_mark_are_not_shaded_again(tmp_path, monkeypatch):
+    """Shadow rays are blocked (partitions) but the pilot's cells mark
+    nothing invisible (a build that finds no mark, patched in): the pilot
+    does not shade its points a second time, its saving is 0 and no other
+    cell is built."""
+    from lightcuts_core import visgrid_frame
+    scene = testscenes.partition_room(2000, 160, 120)
+    renderer, points, shade, calls = _frame(scene, 160, 120)
+    build = VisibilityGrid.build.__func__
+
+    def no_marks(cls, *args, **kwargs):
+        grid = build(cls, *args, **kwargs)
+        grid.marks[:] = False
+        return grid
+
+    monkeypatch.setattr(visgrid_frame.VisibilityGrid, "build", classmethod(no_marks))
+    grid, stats = frame_grid(scene, renderer.forest, renderer.tracer, points, shade, cache_dir=str(tmp_path))
+    assert stats.pilot.blocked_fraction > 0.3 and stats.pilot.saving == 0
+    assert calls == [(stats.pilot.points, False)]
+    assert stats.cells_built == stats.pilot.cells and not grid.marks.any()
+    renderer.close()
