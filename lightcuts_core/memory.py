@@ -12,8 +12,11 @@ clear message) when that is more than what is left:
   Embree's reservations: ``EMBREE_BASE_BYTES`` + ``EMBREE_BYTES_PER_THREAD``
   per thread (measured: the virtual size grew by 344 MB for 2 threads after
   the first rays, 2k to 2M triangles);
-- the per-pixel buffers: ``SAMPLE_BYTES`` per camera sample (the camera
-  rays, hits, shading points and per-sample results; about 350 B measured).
+- the per-pixel buffers: ``SAMPLE_BYTES`` per camera sample (the frame's
+  shading points and camera paths, the images, and the camera rays' batch
+  of temporaries; measured 401 B per sample at 1920x1080 and 1 sample per
+  pixel, 336 B at 4: ``python -m tools.bench.city --buffers``; 765 B and
+  717 B before the camera rays were traced in batches of tiles).
 
 "What is left" is the smaller of the memory available to new allocations
 (Linux ``MemAvailable``) and, under ``RLIMIT_AS``, the limit minus the
@@ -26,7 +29,7 @@ from __future__ import annotations
 
 import os
 
-SAMPLE_BYTES = 350
+SAMPLE_BYTES = 420
 EMBREE_BASE_BYTES = 256 << 20
 EMBREE_BYTES_PER_THREAD = 64 << 20
 BASE_BYTES = 64 << 20   # headroom for numpy temporaries beside the estimate

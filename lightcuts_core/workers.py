@@ -201,6 +201,23 @@ def setup_array_bytes(setup: WorkerSetup) -> tuple:
     return totals[0], totals[1]
 
 
+def own_memory() -> dict:
+    """This process's memory in bytes from /proc/self/smaps_rollup (Linux):
+    rss, pss (a page shared by k processes counts 1/k), private (its pages
+    no other process maps); {} where it cannot be read."""
+    keys = {"Rss": "rss", "Pss": "pss", "Private_Clean": "private", "Private_Dirty": "private"}
+    out: dict = {}
+    try:
+        with open("/proc/self/smaps_rollup") as f:
+            for line in f:
+                key, _, rest = line.partition(":")
+                if key in keys:
+                    out[keys[key]] = out.get(keys[key], 0) + int(rest.split()[0]) * 1024
+    except (OSError, ValueError, IndexError):
+        return {}
+    return out
+
+
 def worker_command() -> list:
     """The command line of a worker, or WorkerError when this Python cannot
     start one (sys.executable is not a Python interpreter, e.g. an embedding
@@ -327,8 +344,9 @@ class WorkerPool:
     def probe(self, setup: WorkerSetup) -> list:
         """Send `setup` to every worker and ask each what it holds: per
         worker (pid, bytes of the set-up's arrays in shared memory, bytes
-        private; setup_array_bytes), after it built its BVH; then the
-        workers drop it. For tests and benchmarks (no tile is refined)."""
+        private (setup_array_bytes), its memory then (own_memory: rss, pss,
+        private)), after it built its BVH; then the workers drop it. For
+        tests and benchmarks (no tile is refined)."""
         with self._busy:
             message, packed = pickle_setup(setup)
             try:
@@ -482,7 +500,8 @@ def _serve(inp, out) -> None:
     ("setup", WorkerSetup or its pickle: pickle_setup), ("tile", i, TileTask)
     -> ("done", i, CutResult, cpu s, Embree cpu s, rays) or
     ("error", i, traceback text), ("probe",) -> ("probe", pid, shared
-    bytes, private bytes) of the set-up held (setup_array_bytes),
+    bytes, private bytes of the set-up held (setup_array_bytes), the
+    worker's own_memory() with its BVH built),
     ("drop",): forget the set-up (and unmap its shared block)."""
     from .raytrace import Tracer
     from . import shared_arrays
@@ -514,7 +533,13 @@ def _serve(inp, out) -> None:
             continue
         if message[0] == "probe":
             shared, private = setup_array_bytes(state[1]) if state is not None else (0, 0)
-            reply(("probe", os.getpid(), shared, private))
+            if state is not None:   # (one ray: Embree builds its BVH at the first query; not counted)
+                tracer = state[0]
+                counts = (tracer.rays_traced, tracer.cpu_seconds)
+                tracer.intersect(np.zeros((1, 3), np.float32), np.float32([[0.0, 0.0, 1.0]]))
+                tracer.rays_traced, tracer.cpu_seconds = counts
+                tracer = None
+            reply(("probe", os.getpid(), shared, private, own_memory()))
             continue
         reply(_tile_reply(state, message[1], message[2], earlier))
         message = None

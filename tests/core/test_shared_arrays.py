@@ -91,17 +91,19 @@ def test_workers_view_the_set_up_in_shared_memory_not_copies(scene, monkeypatch)
     assert parent_shared == 0 and total > 0
     pool = workers.shared_pool(2)
     monkeypatch.setattr(shared_arrays, "SHARED_MIN_BYTES", 1)
-    for pid, shared, private in pool.probe(setup):
+    for pid, shared, private, _ in pool.probe(setup):
         assert (shared, private) == (total, 0), pid
     monkeypatch.setattr(workers, "SHARE_MEMORY", False)
-    for pid, shared, private in pool.probe(setup):
+    for pid, shared, private, _ in pool.probe(setup):
         assert (shared, private) == (0, total), pid
     monkeypatch.setattr(workers, "SHARE_MEMORY", True)
     monkeypatch.setattr(shared_arrays, "SHARED_MIN_BYTES", 1 << 16)   # (the default: the large arrays)
     big = sum(a.nbytes for part in (scene, setup.forest) for a in vars(part).values()
               if isinstance(a, np.ndarray) and a.nbytes >= 1 << 16)
-    for pid, shared, private in pool.probe(setup):
+    for pid, shared, private, memory in pool.probe(setup):
         assert shared == big and shared + private == total, pid
+        if os.path.exists("/proc/self/smaps_rollup"):   # (the worker's own figures, its BVH built)
+            assert memory["rss"] >= memory["pss"] > 0 and memory["private"] > 0
     # the workers dropped the set-up and unmapped the blocks: none is left
     if os.path.isdir("/dev/shm"):
         assert not any(n.startswith(f"lc{os.getpid():x}_") for n in os.listdir("/dev/shm"))

@@ -64,6 +64,8 @@ def proc_memory(pid="self") -> dict:
                 key, _, rest = line.partition(":")
                 if key in ("Rss", "Pss"):
                     out[key.lower()] = int(rest.split()[0]) * 1024
+                elif key in ("Private_Clean", "Private_Dirty"):
+                    out["private"] = out.get("private", 0) + int(rest.split()[0]) * 1024
         with open(f"/proc/{pid}/status") as f:
             for line in f:
                 if line.startswith("VmHWM:"):
@@ -172,7 +174,8 @@ def render_step(npz, mode, scale, error, max_cut, threads):
     t1 = time.perf_counter()
     renderer = Renderer(scene, threads=threads)   # (the BVH and the light forest)
     t_setup = time.perf_counter() - t1
-    workers.shared_pool(threads)                  # (started before the clock: Python, numpy, embreex imports)
+    pool = workers.shared_pool(threads)           # (started before the clock: Python, numpy, embreex imports)
+    idle = [proc_memory(w.proc.pid) for w in pool.workers]
     with MemoryPoller() as poller:
         t2 = time.perf_counter()
         result = renderer.render(settings)
@@ -186,8 +189,9 @@ def render_step(npz, mode, scale, error, max_cut, threads):
         step="render", mode=mode, width=int(scene.width), height=int(scene.height), load_s=t_load,
         renderer_s=t_setup, render_s=t_render, times=times, workers=s.workers, warnings=result.warnings,
         cut_mean=s.cut_mean, shadow_rays_per_pixel=s.shadow_rays_per_pixel, lights=int(s.lights),
-        rss_loaded=rss_loaded, peak=poller.peak,
-        probe=[dict(pid=p[0], shared=p[1], private=p[2]) for p in probe],
+        rss_loaded=rss_loaded, peak=poller.peak, idle=idle,
+        probe=[dict(pid=p[0], shared=p[1], private=p[2], memory=p[3]) for p in probe],
+        triangles=int(scene.n_triangles),
         setup_bytes=workers.WorkerSetup(setup.scene, setup.forest).nbytes(),
         image_bytes=int(sum(a.nbytes for a in (result.radiance, result.alpha, result.cut_size,
                                                    result.shadow_rays, result.error_bound, result.block_size,
@@ -246,9 +250,13 @@ def print_render(r, out=sys.stdout):
         print(f"  {name:9s} peak RSS {_mib(m.get('rss', 0)):>10s}  peak PSS {_mib(m.get('pss', 0)):>10s}  "
               f"VmHWM {_mib(m.get('hwm', 0)):>10s}", file=out)
     print(f"  sum of the peak PSS {_mib(total_pss)}", file=out)
-    for p in r["probe"]:
-        print(f"  worker pid {p['pid']}: set-up arrays shared {_mib(p['shared'])}, private {_mib(p['private'])}",
-              file=out)
+    for p, idle in zip(r["probe"], r.get("idle", [{}] * len(r["probe"]))):
+        m = p.get("memory", {})
+        bvh = m.get("private", 0) - idle.get("private", 0)
+        print(f"  worker pid {p['pid']}: set-up arrays shared {_mib(p['shared'])}, private {_mib(p['private'])}; "
+              f"holding it with its BVH built (no tile): RSS {_mib(m.get('rss', 0))}, PSS "
+              f"{_mib(m.get('pss', 0))}, private {_mib(m.get('private', 0))}, {_mib(bvh)} over the idle worker's "
+              f"({bvh / max(r.get('triangles', 1), 1):.0f} B per triangle)", file=out)
 
 
 def main(argv=None):
