@@ -12,7 +12,12 @@ spot's multiplied by its cone's smoothstep in the direction from the light
 to the ray's origin (spot.h spot_light_sample_from_intersection:
 spot_light_attenuation(-D); none from inside the sphere). Lights are no
 occluders: a ray gathers every shape it crosses before its surface and goes
-on (as area lights', specular.area_radiance).
+on (as area lights', specular.area_radiance). Each kind of ray is tested
+against the shapes it sees only; many (ray, shape) pairs are narrowed down
+by Embree over a bounding cube per shape (tools/bench/bench_light_shapes.py,
+2,000 shapes x 100,000 glossy rays, one run on the shared machine: 0.39 s,
+every pair 23.1 s; camera rays, which see none by default: 0.00 s, where
+testing every pair first cost 6.2 s).
 
 A sun of angle > 0 is a disk of the sky seen by the rays that escape and
 that its Ray Visibility names (shade_background.h integrate_distant_lights,
@@ -29,70 +34,160 @@ import numpy as np
 
 from .shading import spot_factor
 
-# (ray, shape) pairs tested per step
+# (ray, shape) pairs tested per step of the direct search
 PAIRS_PER_STEP = 1 << 20
+# Above this many (ray, shape) pairs the candidates come from Embree (rays
+# against a bounding cube per shape) instead of testing every pair.
+DIRECT_PAIRS = 1 << 18
+# Bounding cubes crossed per ray at most (two hits each) before giving up
+MAX_CUBE_HITS = 64
 
+# The 12 triangles of the unit cube [-1, 1]^3, outward normals, as corner indices
+_CUBE_CORNERS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], np.float64)
+_CUBE_FACES = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                        [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
 
-def sphere_radiance(scene, origin, direction, tmax, ray_kind) -> np.ndarray:
+def sphere_radiance(scene, origin, direction, tmax, ray_kind, direct: bool | None = None) -> np.ndarray:
     """(R,3) float64 radiance of the point/spot lights' shapes that R rays
     (origin, direction (R,3), unit directions) cross before tmax (R,);
     ray_kind (R,) int AREA_* bit of each ray (the light's visibility must
-    include it).
+    include it). Each kind of ray is tested against the shapes it sees only
+    (camera rays against none, by default); the (ray, shape) pairs to test
+    come from every pair when there are few (direct, None: at most
+    DIRECT_PAIRS), else from Embree (_candidates). See _pair_radiance."""
+    n_rays = origin.shape[0]
+    out = np.zeros((n_rays, 3))
+    centre = getattr(scene, "sphere_center", None)
+    if centre is None or centre.shape[0] == 0 or n_rays == 0:
+        return out
+    ray_kind = np.asarray(ray_kind)
+    for kind in np.unique(ray_kind):
+        shapes = np.flatnonzero((scene.sphere_visibility & int(kind)) != 0)
+        if shapes.size == 0:
+            continue
+        rows = np.flatnonzero(ray_kind == kind)
+        o = origin[rows].astype(np.float64)
+        d = direction[rows].astype(np.float64)
+        t_end = tmax[rows].astype(np.float64)
+        use_direct = rows.size * shapes.size <= DIRECT_PAIRS if direct is None else direct
+        if use_direct:
+            # every pair, narrowed to the rays whose line passes within r of
+            # the centre ahead (or around) of the origin, as (r, S) matrices
+            c = scene.sphere_center[shapes].astype(np.float64)
+            r2 = scene.sphere_radius[shapes].astype(np.float64) ** 2
+            step = max(1, PAIRS_PER_STEP // shapes.size)
+            for a0 in range(0, rows.size, step):
+                a1 = min(rows.size, a0 + step)
+                oc = (o[a0:a1] ** 2).sum(1)[:, None] - 2 * o[a0:a1] @ c.T + (c * c).sum(1)[None, :]
+                tc = d[a0:a1] @ c.T - (o[a0:a1] * d[a0:a1]).sum(1)[:, None]
+                near = ((tc > 0) | (oc < r2[None, :])) & (oc - tc * tc <= r2[None, :] * (1 + 1e-9) + 1e-12)
+                ri, j = np.nonzero(near)
+                _accumulate(scene, o, d, t_end, ri + a0, shapes[j], out, rows)
+        else:
+            ri, k = _candidates(scene, shapes, o, d, t_end)
+            _accumulate(scene, o, d, t_end, ri, k, out, rows)
+    return out
+
+
+def _accumulate(scene, o, d, t_end, ri, k, out, rows):
+    """out[rows[ri]] += the radiance of the pairs (ri, k) that hit."""
+    ri, k, w = _pair_radiance(scene, o, d, t_end, ri, k)
+    if ri.size:
+        for ch in range(3):
+            out[rows, ch] += np.bincount(ri, weights=w * scene.sphere_radiance[k, ch].astype(np.float64),
+                                         minlength=rows.size)
+
+
+def _pair_radiance(scene, o, d, t_end, ri, k):
+    """The (ray ri, shape k) pairs whose ray crosses the shape before
+    t_end: (ri, k, cone factor w) of those. o, d (R,3) float64.
 
     With w = c - o, the distance along the ray to the centre t_c = dot(w, d):
         sphere:  h2 = |w|^2 - t_c^2 <= r^2, t = t_c - sqrt(r^2 - h2)
                  (t_c + sqrt(...) from inside);
         disk (normal (o - c) / |o - c|):  t = |w|^2 / t_c (t_c > 0),
                  inside: |o + t d - c|^2 <= r^2."""
-    n_rays = origin.shape[0]
-    out = np.zeros((n_rays, 3))
-    centre = getattr(scene, "sphere_center", None)
-    n_shapes = 0 if centre is None else centre.shape[0]
-    if n_shapes == 0 or n_rays == 0:
-        return out
-    c = centre.astype(np.float64)
-    r2 = scene.sphere_radius.astype(np.float64) ** 2
-    disk = scene.sphere_disk.astype(bool)
-    spot = scene.sphere_spot_cos_half >= -1
-    step = max(1, PAIRS_PER_STEP // n_shapes)
-    for a0 in range(0, n_rays, step):
-        a1 = min(n_rays, a0 + step)
-        o = origin[a0:a1].astype(np.float64)
-        d = direction[a0:a1].astype(np.float64)
-        oc = (o * o).sum(1)[:, None] - 2 * o @ c.T + (c * c).sum(1)[None, :]     # |w|^2 (r, Ns)
-        tc = d @ c.T - (o * d).sum(1)[:, None]                                 # dot(w, d)
-        h2 = oc - tc * tc                                 # squared distance of the ray's line to c
-        # ahead of the origin, or (points) around it from inside the sphere;
-        # a spot is one-sided (spot_light_intersect: dot(d, o - c) < 0)
-        ok = ((tc > 0) | ((oc < r2[None, :]) & ~spot[None, :])) & (h2 <= r2[None, :])
-        ok &= (scene.sphere_visibility[None, :] & ray_kind[a0:a1, None]) != 0
-        if not ok.any():
-            continue
-        ri, k = np.nonzero(ok)
-        tci, h2i, oci = tc[ri, k], h2[ri, k], oc[ri, k]
-        inside = oci < r2[k]
-        root = np.sqrt(np.maximum(r2[k] - h2i, 0.0))
-        t_sphere = np.where(inside, tci + root, tci - root)
-        with np.errstate(divide="ignore"):
-            t_disk = oci / tci
-        # the disk: |q - c|^2 = t^2 - 2 t t_c + |w|^2 with t = |w|^2 / t_c
-        on_disk = t_disk * t_disk - 2 * t_disk * tci + oci <= r2[k]
-        t = np.where(disk[k], t_disk, t_sphere)
-        hit = np.where(disk[k], on_disk, True) & (t > 0) & (t < tmax[a0:a1][ri])
-        ri, k, inside = ri[hit], k[hit], inside[hit]
-        if ri.size == 0:
-            continue
-        w = np.ones(ri.size)
-        s = np.flatnonzero(spot[k] & ~(inside & ~disk[k]))
-        if s.size:
-            # cone factor towards the ray's origin: cos_axis = dot(-d, axis)
-            cos_axis = -(d[ri[s]] * scene.sphere_spot_axis[k[s]].astype(np.float64)).sum(1)
-            w[s] = spot_factor(cos_axis.astype(np.float32), scene.sphere_spot_cos_half[k[s]].copy(),
-                               scene.sphere_spot_blend[k[s]].copy())
-        for ch in range(3):
-            out[a0:a1, ch] += np.bincount(ri, weights=w * scene.sphere_radiance[k, ch].astype(np.float64),
-                                          minlength=a1 - a0)
-    return out
+    c = scene.sphere_center[k].astype(np.float64)
+    r2 = scene.sphere_radius[k].astype(np.float64) ** 2
+    disk = scene.sphere_disk[k].astype(bool)
+    spot = scene.sphere_spot_cos_half[k] >= -1
+    wv = c - o[ri]
+    dd = d[ri]
+    oc = (wv * wv).sum(1)                                  # |w|^2
+    tc = (wv * dd).sum(1)                                  # dot(w, d)
+    h2 = oc - tc * tc                                      # squared distance of the ray's line to c
+    inside = oc < r2
+    # ahead of the origin, or (points) around it from inside the sphere;
+    # a spot is one-sided (spot_light_intersect: dot(d, o - c) < 0)
+    ok = ((tc > 0) | (inside & ~spot)) & (h2 <= r2)
+    root = np.sqrt(np.maximum(r2 - h2, 0.0))
+    t_sphere = np.where(inside, tc + root, tc - root)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_disk = oc / tc
+    # the disk: |q - c|^2 = t^2 - 2 t t_c + |w|^2 with t = |w|^2 / t_c
+    on_disk = t_disk * t_disk - 2 * t_disk * tc + oc <= r2
+    t = np.where(disk, t_disk, t_sphere)
+    hit = ok & np.where(disk, on_disk, True) & (t > 0) & (t < t_end[ri])
+    ri, k, inside, disk, spot, dd = ri[hit], k[hit], inside[hit], disk[hit], spot[hit], dd[hit]
+    w = np.ones(ri.size)
+    s = np.flatnonzero(spot & ~(inside & ~disk))
+    if s.size:
+        # cone factor towards the ray's origin: cos_axis = dot(-d, axis)
+        cos_axis = -(dd[s] * scene.sphere_spot_axis[k[s]].astype(np.float64)).sum(1)
+        w[s] = spot_factor(cos_axis.astype(np.float32), scene.sphere_spot_cos_half[k[s]].copy(),
+                           scene.sphere_spot_blend[k[s]].copy())
+    return ri, k, w
+
+
+def _cube_tracer(scene, shapes):
+    """An Embree tracer over a bounding cube (half size 1.001 r) of each of
+    ``shapes``; cached on the scene per set of shapes."""
+    key = shapes.tobytes()
+    cache = getattr(scene, "_sphere_cube_tracers", None)
+    if cache is None:
+        cache = {}
+        try:
+            scene._sphere_cube_tracers = cache
+        except AttributeError:   # (a stand-in that takes no attributes: no cache)
+            pass
+    if key not in cache:
+        from .raytrace import Tracer
+        c = scene.sphere_center[shapes].astype(np.float64)
+        r = 1.001 * scene.sphere_radius[shapes].astype(np.float64)
+        corners = c[:, None, :] + r[:, None, None] * _CUBE_CORNERS[None]          # (S,8,3)
+        tris = corners[:, _CUBE_FACES]                                               # (S,12,3,3)
+        cache[key] = Tracer(tris.reshape(-1, 3, 3).astype(np.float32), threads=1)
+    return cache[key]
+
+
+def _candidates(scene, shapes, o, d, t_end):
+    """(ri, k): the (ray, shape) pairs whose shape's bounding cube the ray
+    enters before t_end (or starts in), found by tracing the rays against
+    the cubes (Embree closest hits, each ray continued past every face it
+    hits, up to 2 MAX_CUBE_HITS faces): a shape is a candidate where the ray
+    hits a face of its cube, each pair once."""
+    tracer = _cube_tracer(scene, shapes)
+    n = o.shape[0]
+    active = np.arange(n)
+    t_off = np.zeros(n)
+    out_r, out_k = [], []
+    for step in range(2 * MAX_CUBE_HITS):
+        if active.size == 0:
+            break
+        org = o[active] + d[active] * t_off[active, None]
+        hits = tracer.intersect(org.astype(np.float32), d[active].astype(np.float32))
+        t_hit = t_off[active] + hits.t.astype(np.float64)
+        ok = (hits.tri >= 0) & np.isfinite(hits.t) & (t_hit < t_end[active])
+        active, t_hit, tri = active[ok], t_hit[ok], hits.tri[ok]
+        out_r.append(active)
+        out_k.append(tri // 12)
+        t_off[active] = t_hit + 1e-6 * (1.0 + t_hit)     # (past the face)
+    if not out_r:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    # each pair once (a cube crossed is hit twice, entering and leaving;
+    # a ray starting inside a cube hits it once, leaving)
+    pair = np.unique(np.concatenate(out_r).astype(np.int64) * shapes.size + np.concatenate(out_k))
+    return pair // shapes.size, shapes[pair % shapes.size]
 
 
 def sun_radiance(scene, direction, ray_kind) -> np.ndarray:

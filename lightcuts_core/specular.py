@@ -171,6 +171,12 @@ def area_radiance(scene, origin, direction, tmax, ray_kind) -> np.ndarray:
     n_area = 0 if getattr(scene, "area_center", None) is None else scene.area_center.shape[0]
     if n_area == 0 or n_rays == 0:
         return out
+    # only the rays of a kind some area light is seen by (camera rays: none by default)
+    seen = np.flatnonzero((np.asarray(ray_kind) & int(np.bitwise_or.reduce(scene.area_visibility))) != 0)
+    if seen.size < n_rays:
+        if seen.size:
+            out[seen] = area_radiance(scene, origin[seen], direction[seen], tmax[seen], ray_kind[seen])
+        return out
     c = scene.area_center.astype(np.float64)
     u = scene.area_u.astype(np.float64)
     v = scene.area_v.astype(np.float64)

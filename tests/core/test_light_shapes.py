@@ -184,3 +184,32 @@ def test_mirror_shows_sun_disk():
     np.testing.assert_allclose(lc.radiance, res.radiance, rtol=2e-5, atol=1e-8)
     scene.sun_visibility = np.int32([AREA_CAMERA])
     assert render(scene.validate()).emission.max() == 0
+
+
+def test_embree_candidates_equal_every_pair():
+    """Many shapes: the pairs found through Embree's bounding cubes give the
+    radiance of testing every pair (overlapping spheres and disks, spots,
+    tmax, rays starting inside a cube)."""
+    rng = np.random.default_rng(7)
+    n = 300
+    centre = rng.uniform(-2, 2, (n, 3))
+    axis = rng.normal(size=(n, 3))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    spot = rng.random(n) < 0.3
+    shapes = Shapes(centre, rng.uniform(0.05, 0.4, n), rng.uniform(0.5, 2, (n, 3)), rng.integers(0, 2, n),
+                    np.full(n, AREA_GLOSSY), axis=axis, cos_half=np.where(spot, 0.5, -2.0),
+                    blend=np.where(spot, 0.3, 0.0))
+    o = rng.uniform(-3, 3, (4000, 3)).astype(np.float32)
+    d = rng.normal(size=(4000, 3))
+    d = (d / np.linalg.norm(d, axis=1, keepdims=True)).astype(np.float32)
+    tmax = rng.uniform(0.5, 8, 4000).astype(np.float32)
+    kind = np.full(4000, AREA_GLOSSY, np.int32)
+    every = sphere_radiance(shapes, o, d, tmax, kind, direct=True)
+    traced = sphere_radiance(shapes, o, d, tmax, kind, direct=False)
+    hit = every.max(1) > 0
+    assert 500 < hit.sum() < 3900
+    differ = np.abs(traced - every).max(1) > 1e-6 * (1 + every.max(1))
+    # (measured: 1 of 4,000, a ray grazing a cube in float32)
+    assert differ.sum() <= 2, differ.sum()
+    # camera rays see none of them: nothing traced
+    assert sphere_radiance(shapes, o, d, tmax, np.full(4000, AREA_CAMERA, np.int32)).max() == 0
