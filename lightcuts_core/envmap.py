@@ -197,6 +197,12 @@ def envmap_lights(image, n_samples, seed=0, rotation=None, strength=1.0):
     return _f32(direction), _f32(irradiance), _f32(solid_angle)
 
 
+# The maps of the last scenes as textures (textures.ImageTexture), by the id
+# of the Scene's world_env_image (checked by a weak reference): held here,
+# not on the scene, which is pickled for worker processes.
+_BACKGROUND_TEXTURES: dict = {}
+
+
 def background_radiance(scene, direction) -> np.ndarray:
     """(R,3) float64 radiance of the world seen along R escaping rays
     (direction (R,3), world space): the scene's environment map
@@ -211,13 +217,16 @@ def background_radiance(scene, direction) -> np.ndarray:
     if image is None or n == 0:
         return np.broadcast_to(np.asarray(scene.world_color, np.float64), (n, 3))
     from .textures import ImageTexture, lookup
-    tex = getattr(scene, "_world_env_texture", None)
-    if tex is None or tex[0] is not image:
+    import weakref
+    tex = _BACKGROUND_TEXTURES.get(id(image))
+    if tex is None or tex[0]() is not image:
         h, w = image.shape[:2]
         rgba = np.ones((h, w, 4), np.float32)
         rgba[..., :3] = image[::-1]                      # textures.py: row 0 at the bottom (v = 0)
-        tex = (image, ImageTexture("world", rgba))
-        scene._world_env_texture = tex
+        while len(_BACKGROUND_TEXTURES) >= 2:
+            _BACKGROUND_TEXTURES.pop(next(iter(_BACKGROUND_TEXTURES)))
+        tex = (weakref.ref(image), ImageTexture("world", rgba))
+        _BACKGROUND_TEXTURES[id(image)] = tex
     d = direction.astype(np.float64) @ np.asarray(scene.world_env_lookup, np.float64).T
     d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-30)
     u, v = direction_to_uv(d)

@@ -139,25 +139,31 @@ def _pair_radiance(scene, o, d, t_end, ri, k):
     return ri, k, w
 
 
+# Cube tracers of recent scenes' shapes, by (id of the sphere_center array,
+# the shapes): held here, not on the scene (which is pickled for worker
+# processes; an Embree scene cannot be), checked by a weak reference.
+_CUBE_TRACERS: dict = {}
+_CUBE_TRACERS_KEPT = 4
+
+
 def _cube_tracer(scene, shapes):
     """An Embree tracer over a bounding cube (half size 1.001 r) of each of
-    ``shapes``; cached on the scene per set of shapes."""
-    key = shapes.tobytes()
-    cache = getattr(scene, "_sphere_cube_tracers", None)
-    if cache is None:
-        cache = {}
-        try:
-            scene._sphere_cube_tracers = cache
-        except AttributeError:   # (a stand-in that takes no attributes: no cache)
-            pass
-    if key not in cache:
-        from .raytrace import Tracer
-        c = scene.sphere_center[shapes].astype(np.float64)
-        r = 1.001 * scene.sphere_radius[shapes].astype(np.float64)
-        corners = c[:, None, :] + r[:, None, None] * _CUBE_CORNERS[None]          # (S,8,3)
-        tris = corners[:, _CUBE_FACES]                                               # (S,12,3,3)
-        cache[key] = Tracer(tris.reshape(-1, 3, 3).astype(np.float32), threads=1)
-    return cache[key]
+    ``shapes`` (kept for the last few scenes, _CUBE_TRACERS)."""
+    import weakref
+    key = (id(scene.sphere_center), shapes.tobytes())
+    entry = _CUBE_TRACERS.get(key)
+    if entry is not None and entry[0]() is scene.sphere_center:
+        return entry[1]
+    from .raytrace import Tracer
+    c = scene.sphere_center[shapes].astype(np.float64)
+    r = 1.001 * scene.sphere_radius[shapes].astype(np.float64)
+    corners = c[:, None, :] + r[:, None, None] * _CUBE_CORNERS[None]          # (S,8,3)
+    tris = corners[:, _CUBE_FACES]                                               # (S,12,3,3)
+    tracer = Tracer(tris.reshape(-1, 3, 3).astype(np.float32), threads=1)
+    while len(_CUBE_TRACERS) >= _CUBE_TRACERS_KEPT:
+        _CUBE_TRACERS.pop(next(iter(_CUBE_TRACERS)))
+    _CUBE_TRACERS[key] = (weakref.ref(scene.sphere_center), tracer)
+    return tracer
 
 
 def _candidates(scene, shapes, o, d, t_end):

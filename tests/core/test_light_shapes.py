@@ -213,3 +213,29 @@ def test_embree_candidates_equal_every_pair():
     assert differ.sum() <= 2, differ.sum()
     # camera rays see none of them: nothing traced
     assert sphere_radiance(shapes, o, d, tmax, np.full(4000, AREA_CAMERA, np.int32)).max() == 0
+
+
+def test_scene_stays_picklable_after_shapes_are_traced():
+    """The shapes' Embree tracer and the world map's texture are cached
+    outside the scene: a scene rendered once still pickles (worker
+    processes get it pickled)."""
+    import pickle
+    rng = np.random.default_rng(1)
+    n = 1000
+    lights = dict(omni_position=np.float32([[0, 2, 0]]), omni_intensity=np.float32([[1, 1, 1]]),
+                  omni_spot_axis=np.float32([[0, 0, -1]]), omni_spot_cos_half=np.float32([-2]),
+                  omni_spot_blend=np.float32([0]),
+                  sphere_center=rng.uniform(-3, 3, (n, 3)).astype(np.float32),
+                  sphere_radius=np.full(n, 0.05, np.float32), sphere_radiance=np.ones((n, 3), np.float32),
+                  sphere_disk=np.ones(n, np.int32), sphere_visibility=np.full(n, AREA_GLOSSY, np.int32),
+                  sphere_spot_axis=np.tile(np.float32([0, 0, -1]), (n, 1)),
+                  sphere_spot_cos_half=np.full(n, -2, np.float32), sphere_spot_blend=np.zeros(n, np.float32),
+                  world_env_image=np.ones((4, 8, 3), np.float32), world_env_lookup=np.eye(3, dtype=np.float32),
+                  world_env_scale=np.ones(3, np.float32), world_env_closest=np.int32(0))
+    mirror = (quad((0, -1.0, 0), (3, 0, 0), (0, 0, 3)), 0)
+    scene = make_scene([mirror], [dict(specular=0.9, exponent=1e4)], look_at((0, 0.5, 0), (0, -1, 0)), **lights)
+    from lightcuts_core import envmap, light_shapes
+    light_shapes._CUBE_TRACERS.clear()
+    render(scene)
+    assert light_shapes._CUBE_TRACERS and envmap._BACKGROUND_TEXTURES     # (both caches were used)
+    pickle.dumps(scene)
