@@ -1,6 +1,7 @@
 """Motion blur against Cycles 5.0.1 (tests/data/make_motion_refs.py): the
 matched point-light scene with a moving box (and a spinning one whose
-Motion Blur is off) and with a moving, turning camera
+Motion Blur is off), with a moving, turning camera and with a deforming
+box (a shape key)
 (tests/data/motion_scenes.py), rendered by the Lightcuts engine with one
 pixel-centre sample x MOTION_STEPS shutter times: the mean relative
 luminance error over the lit pixels is <= 3%, and over the pixels the

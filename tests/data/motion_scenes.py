@@ -11,6 +11,9 @@ the same motion).
 - ``camera``: the camera moves 0.5 m along +x and turns 8 deg about z per
   frame, the shutter 1 frame centred on the frame (position CENTER); the
   objects stand still.
+- ``deform``: BoxA deforms (a shape key moving its top 2.4 m along +x,
+  its value 0 at frame 1 to 1 at frame 3: the top slides 1.2 m per
+  frame), the shutter 1 frame ending at the frame (position END).
 """
 
 from __future__ import annotations
@@ -26,15 +29,16 @@ sys.path.insert(0, os.path.join(HERE, "..", "addon"))
 
 import matched_scenes  # noqa: E402
 
-KINDS = ("object", "camera")
+KINDS = ("object", "camera", "deform")
 WIDTH, HEIGHT = 96, 72
 FRAME = 2
 
 
 def _linear(ob):
     """Every keyframe of ob's action linear (Blender 5's layered actions
-    keep their curves in channelbags)."""
-    action = ob.animation_data.action
+    keep their curves in channelbags); a shape key's: its Key's action."""
+    owner = getattr(ob, "id_data", ob)
+    action = owner.animation_data.action
     curves = list(getattr(action, "fcurves", ()) or ())
     for layer in getattr(action, "layers", ()):
         for strip in layer.strips:
@@ -67,6 +71,16 @@ def build_motion_scene(kind: str):
         box_b.cycles.use_motion_blur = False
         scene.render.motion_blur_shutter = 0.8
         scene.render.motion_blur_position = "START"
+    elif kind == "deform":
+        box_a = bpy.data.objects["BoxA"]
+        box_a.shape_key_add(name="Basis")
+        key = box_a.shape_key_add(name="Lean")
+        for i, v in enumerate(box_a.data.vertices):
+            if v.co.z > 0.4:                    # the top face's corners
+                key.data[i].co.x = v.co.x + 2.4
+        _animate(key, "value", [(1, 0.0), (3, 1.0)])
+        scene.render.motion_blur_shutter = 1.0
+        scene.render.motion_blur_position = "END"
     else:
         cam = scene.camera
         x, y, z = cam.location
