@@ -239,3 +239,25 @@ def test_scene_stays_picklable_after_shapes_are_traced():
     render(scene)
     assert light_shapes._CUBE_TRACERS and envmap._BACKGROUND_TEXTURES     # (both caches were used)
     pickle.dumps(scene)
+
+
+def test_world_visibility_of_the_background():
+    """Scene.world_visibility: the rays it names see the background, the
+    others black (a mirror under world_visibility = camera only shows no
+    sky; the camera still sees it)."""
+    mirror = (quad((0, 3, 0), (0.5, 0, 0), (0, 0, 0.5)), 0)        # a small mirror ahead, facing -y
+    lights = dict(directional_direction=np.float32([[0, 0, 1]]), directional_irradiance=np.float32([[1, 1, 1]]),
+                  world_color=np.float32([0.2, 0.4, 0.6]))
+    scene = make_scene([mirror], [dict(specular=0.9, exponent=1e4)], look_at((0, 0, 0), (0, 1, 0)), **lights)
+    full = render(scene).radiance.reshape(-1, 3)
+    scene.world_visibility = AREA_CAMERA
+    camera_only = render(scene.validate()).radiance.reshape(-1, 3)
+    sky = np.all(np.isclose(full, [0.2, 0.4, 0.6], rtol=1e-5), axis=1)
+    in_mirror = np.all(np.isclose(full, 0.9 * np.float32([0.2, 0.4, 0.6]), rtol=1e-5), axis=1)
+    assert sky.sum() > 100 and in_mirror.sum() > 20
+    np.testing.assert_allclose(camera_only[sky], full[sky], rtol=1e-6)
+    assert camera_only[in_mirror].max() == 0
+    scene.world_visibility = AREA_GLOSSY
+    glossy_only = render(scene.validate()).radiance.reshape(-1, 3)
+    assert glossy_only[sky].max() == 0
+    np.testing.assert_allclose(glossy_only[in_mirror], full[in_mirror], rtol=1e-6)
