@@ -17,7 +17,13 @@ of every benchmark scene. Here the frame decides:
    the missing cells are considered.
 3. The pilot (once per scene state, its figures cached with the cells):
    a few random missing cells (PILOT_FRACTION of the shading points: 1%,
-   at least PILOT_MIN_POINTS, PILOT_MIN_CELLS to PILOT_MAX_CELLS cells) are shaded
+   at least PILOT_MIN_POINTS, PILOT_MIN_CELLS to PILOT_MAX_CELLS cells) are
+   probed first: PROBE_RAYS_PER_POINT rays from each of their shading points
+   to random lights on its side, against the opaque surfaces the grid's
+   rays see; when fewer than PROBE_MIN_BLOCKED are blocked the grid could
+   hardly mark anything and the pilot stops there, before shading (its
+   blocked_fraction is the probe's).
+   Otherwise they are shaded
    with the render's own settings without the grid, counting the shadow
    rays and how many were blocked. The grid can only save refinements
    below blocked rays: when fewer than MIN_BLOCKED_FRACTION of them are
@@ -69,6 +75,8 @@ PILOT_MIN_POINTS = 256
 PILOT_MIN_CELLS = 8
 PILOT_MAX_CELLS = 48
 MIN_BLOCKED_FRACTION = 0.05  # fewer blocked shadow rays: the grid cannot pay
+PROBE_RAYS_PER_POINT = 8    # the probe before the pilot: rays per pilot point to random lights
+PROBE_MIN_BLOCKED = 0.005   # fewer of them blocked by opaque surfaces: no pilot shading
 MAX_BATCHES = 3             # builds per render (the cost is re-counted on each)
 # What one cut node of the plain refinement costs, in shadow rays of the
 # grid's build: the pilots of the partition room, the 4,000-light room and
@@ -264,6 +272,12 @@ def _pilot(scene, forest, tracer, points, point_cell, cells, per_cell, shade, ca
     n = max(int(np.searchsorted(np.cumsum(per_cell[order]), target) + 1), PILOT_MIN_CELLS)
     pick = np.sort(cells[order[:min(n, PILOT_MAX_CELLS, cells.size)]])
     index = np.flatnonzero(np.isin(point_cell, pick))
+    probe = _probe_blocked(scene, forest, tracer, points, index, rng)
+    if probe < PROBE_MIN_BLOCKED:
+        # (nothing opaque between the pilot's points and the lights: no
+        # mark is possible, the plain pilot would count 0 blocked rays)
+        return (PilotFigures(probe, float("inf"), 0.0, int(index.size), int(pick.size),
+                             time.process_time() - c0), None, pick)
     counting = _CountingTracer(tracer)
     plain = shade(index, None, counting)
     blocked = counting.blocked / max(counting.rays, 1)
@@ -280,3 +294,31 @@ def _pilot(scene, forest, tracer, points, point_cell, cells, per_cell, shade, ca
     saving = removed / max(index.size, 1) * NODE_COST_IN_RAYS
     return (PilotFigures(blocked, cost, saving, int(index.size), int(pick.size), time.process_time() - c0),
             grid, pick)
+
+
+def _probe_blocked(scene, forest, tracer, points, index, rng) -> float:
+    """Fraction of PROBE_RAYS_PER_POINT probe rays per shading point
+    ``index`` (Q,) blocked by the grid's occluders (visgrid.occluder_tracer:
+    opaque surfaces), each towards a uniformly random light of the forest
+    on the point's viewer side (dot(geo_normal, w) > 0, w towards the
+    light; lights behind the surface give nothing): a few thousand rays
+    that tell, before the plain pilot shades anything, whether anything
+    can block (the default cube, rooms whose pilot cells see every light:
+    0). 0 when no probe ray faces a light."""
+    from .shadow import shadow_offset
+    from .visgrid import _clear_rays, _forest_lights, occluder_tracer
+    layout, target, is_dir = _forest_lights(scene, forest)
+    if index.size == 0 or target.shape[0] == 0:
+        return 0.0
+    pt = np.repeat(index, PROBE_RAYS_PER_POINT)                      # (R,)
+    light = rng.integers(0, target.shape[0], pt.size)                # (R,) depth-first positions
+    x = np.take(points.position, pt, axis=0).astype(np.float32)
+    n = np.take(points.geo_normal, pt, axis=0).astype(np.float32)
+    y, d = target[light], is_dir[light]
+    w = np.where(d[:, None], y, y - x)                                  # towards the light
+    front = np.einsum("ij,ij->i", n, w) > 0
+    if not front.any():
+        return 0.0
+    clear = _clear_rays(occluder_tracer(scene, tracer), x[front], n[front], y[front], d[front],
+                        float(shadow_offset(scene)), 1 << 20)
+    return float(1.0 - clear.mean())

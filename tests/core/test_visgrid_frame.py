@@ -114,10 +114,15 @@ def _frame(scene, width, height):
     return renderer, captured["points"], shade, calls
 
 
-def test_no_cell_where_no_shadow_ray_is_blocked(tmp_path):
-    """A floor and a wall, no occluder: the pilot finds no blocked shadow
-    ray and builds nothing; the next render reads that from the cache and
-    runs no pilot."""
+@pytest.mark.parametrize("probe", [True, False], ids=["probe", "no probe"])
+def test_no_cell_where_no_shadow_ray_is_blocked(tmp_path, monkeypatch, probe):
+    """A floor and a wall, no occluder: the probe finds no blocked ray and
+    the pilot shades nothing (without the probe: the plain pilot counts no
+    blocked shadow ray); nothing is built; the next render reads that from
+    the cache and runs no pilot."""
+    from lightcuts_core import visgrid_frame
+    if not probe:
+        monkeypatch.setattr(visgrid_frame, "PROBE_MIN_BLOCKED", -1.0)
     tiny = testscenes.tiny_scene(96, 72)
     rng = np.random.default_rng(0)
     n = 200
@@ -129,7 +134,8 @@ def test_no_cell_where_no_shadow_ray_is_blocked(tmp_path):
     renderer, points, shade, calls = _frame(scene, 96, 72)
     grid, stats = frame_grid(scene, renderer.forest, renderer.tracer, points, shade, cache_dir=str(tmp_path))
     assert grid is None and stats.cells_built == 0 and stats.cells_needed > 20
-    assert stats.pilot.blocked_fraction < 0.01 and calls == [(stats.pilot.points, False)]
+    assert stats.pilot.blocked_fraction < 0.01
+    assert calls == ([] if probe else [(stats.pilot.points, False)])
     calls.clear()
     grid, stats = frame_grid(scene, renderer.forest, renderer.tracer, points, shade, cache_dir=str(tmp_path))
     assert grid is None and stats.cells_built == 0 and stats.from_cache and calls == []
@@ -280,3 +286,29 @@ def test_pilot_cells_without_a_mark_are_not_shaded_again(tmp_path, monkeypatch):
     assert calls == [(stats.pilot.points, False)]
     assert stats.cells_built == stats.pilot.cells and not grid.marks.any()
     renderer.close()
+
+
+def test_the_probe_sees_what_blocks(partition):
+    """The probe's rays (random lights on each point's side, opaque
+    surfaces only): most are blocked behind the partitions, none on a
+    floor and a wall with nothing between them and the lights, and far
+    fewer when the partitions are alpha cards (the grid sees through
+    them)."""
+    from lightcuts_core.visgrid_frame import _probe_blocked
+    scene, forest, tracer, _ = partition
+    renderer, points, _, _ = _frame(scene, 96, 72)
+    index = np.arange(points.position.shape[0])
+    rng = np.random.default_rng(0)
+    assert _probe_blocked(scene, forest, tracer, points, index, rng) > 0.3
+    tiny = testscenes.tiny_scene(64, 48)
+    floor = dataclasses.replace(tiny, tri_vertices=tiny.tri_vertices[:4], tri_normals=tiny.tri_normals[:4],
+                                tri_material=tiny.tri_material[:4]).validate()
+    r2, p2, _, _ = _frame(floor, 64, 48)
+    assert _probe_blocked(floor, r2.forest, r2.tracer, p2, np.arange(p2.position.shape[0]), rng) == 0
+    carded = dataclasses.replace(scene, mat_alpha=np.where(np.arange(len(scene.mat_names)) ==
+                                                           testscenes._MAT["partition"], 0.5, 1.0).astype(np.float32))
+    carded.validate()
+    blocked = _probe_blocked(carded, forest, tracer, points, index, rng)
+    assert blocked < 0.5 * _probe_blocked(scene, forest, tracer, points, index, rng)
+    renderer.close()
+    r2.close()
