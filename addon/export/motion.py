@@ -30,8 +30,13 @@ steps (intern/cycles/blender/sync.cpp, sync_motion).
   evaluates the animation at each of its shutter times instead (the same
   image for motion linear over the shutter).
 
-Not honoured (unsupported.py names each): Deformation Blur off on a
-deformed object (its deformation is blurred too), the Rolling Shutter.
+- Deformation Blur off (Object > Motion Blur > Deformation): the object's
+  shape at the shutter's centre moved by its transform at each time
+  (M_time M_centre^-1), as Cycles blurs its transform only; not on
+  instanced objects nor when its triangles change during the shutter (a
+  warning names it).
+
+Not honoured (unsupported.py names it): the Rolling Shutter.
 """
 
 from __future__ import annotations
@@ -124,6 +129,70 @@ def _held_objects(depsgraph) -> set:
         if cycles is not None and not getattr(cycles, "use_motion_blur", True):
             held.add(original.name)
     return held
+
+
+def _rigid_objects(depsgraph) -> set:
+    """Names of the objects with Motion Blur on and Deformation off (Cycles
+    then blurs their transform only)."""
+    names = set()
+    for ob in depsgraph.objects:
+        original = getattr(ob, "original", None) or ob
+        cycles = getattr(original, "cycles", None)
+        if (cycles is not None and getattr(cycles, "use_motion_blur", True)
+                and not getattr(cycles, "use_deform_motion", True)):
+            names.add(original.name)
+    return names
+
+
+def _object_matrices(depsgraph, names) -> tuple[dict, set]:
+    """({name: matrix_world (4,4) float64} of the objects ``names`` that
+    appear once, the names instanced more than once)."""
+    seen: dict = {}
+    for inst in depsgraph.object_instances:
+        name = inst.object.name
+        if name in names:
+            seen.setdefault(name, []).append(np.array(inst.matrix_world, np.float64))
+    return {n: m[0] for n, m in seen.items() if len(m) == 1}, {n for n, m in seen.items() if len(m) > 1}
+
+
+def _transform_rows(step, main, rows_step, rows_main, a):
+    """The main's triangles rows_main moved by the affine a (4,4) into the
+    step's rows_step (fields: tri_vertices, tri_normals, world tangents)."""
+    lin, move = a[:3, :3], a[:3, 3]
+    verts, normals = step.tri_vertices.copy(), step.tri_normals.copy()
+    verts[rows_step] = main.tri_vertices[rows_main] @ lin.T.astype(np.float32) + move.astype(np.float32)
+    n = main.tri_normals[rows_main] @ np.linalg.inv(lin).astype(np.float32)          # n' = (L^-T) n
+    normals[rows_step] = n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-30)
+    attributes = dict(step.corner_attributes or {})
+    for key, values in attributes.items():
+        if key.startswith("tangent:") and main.corner_attributes and key in main.corner_attributes:
+            values = values.copy()
+            t = main.corner_attributes[key][rows_main]
+            xyz = t[..., :3] @ lin.T.astype(np.float32)
+            values[rows_step, :, :3] = xyz / np.maximum(np.linalg.norm(xyz, axis=-1, keepdims=True), 1e-30)
+            values[rows_step, :, 3:] = t[..., 3:]
+            attributes[key] = values
+    return dataclasses.replace(step, tri_vertices=verts, tri_normals=normals,
+                               corner_attributes=attributes or step.corner_attributes)
+
+
+def _rigid_motion(step, main, names, centre_m, step_m):
+    """Deformation off (Cycles' use_deform_motion): each of ``names`` is its
+    shape at the shutter's centre moved by its transform at this time
+    (M_step M_centre^-1). Returns (scene, problems)."""
+    problems = []
+    for name in sorted(names):
+        if name not in centre_m or name not in step_m or name not in main.object_names \
+                or name not in step.object_names:
+            continue
+        rows_main = np.flatnonzero(main.tri_object == main.object_names.index(name))
+        rows_step = np.flatnonzero(step.tri_object == step.object_names.index(name))
+        if rows_main.size != rows_step.size:
+            problems.append(f"Object '{name}': Deformation Blur off, but its triangles change during the "
+                            "shutter; its deformation is motion blurred too")
+            continue
+        step = _transform_rows(step, main, rows_step, rows_main, step_m[name] @ np.linalg.inv(centre_m[name]))
+    return step, problems
 
 
 def _camera_motion(scene, camera_object) -> bool:
@@ -227,6 +296,7 @@ def export_motion(depsgraph, props, frame_set, export, camera_object=None, steps
     t0 = frame0 + sub0
     warnings: list[str] = []
     held = _held_objects(depsgraph)
+    rigid = _rigid_objects(depsgraph) - held
     camera_moves = _camera_motion(scene, camera_object)
     try:
         if delta != 0.0:
@@ -234,6 +304,10 @@ def export_motion(depsgraph, props, frame_set, export, camera_object=None, steps
         main = export(depsgraph, props, camera_object)
         warnings += main.warnings
         lights_centre = _light_matrices(depsgraph)
+        rigid_centre, instanced = _object_matrices(depsgraph, rigid)
+        for name in sorted(instanced):
+            warnings.append(f"Object '{name}': Deformation Blur off is not supported on an instanced object; "
+                            "its deformation is motion blurred too")
         moved_lights = set()
         scenes = []
         full = 0
@@ -248,6 +322,10 @@ def export_motion(depsgraph, props, frame_set, export, camera_object=None, steps
                 step_warnings = step.warnings
                 full += 1
                 lc, problem = _step_scene(step.scene, main.scene, step.stats, main.stats, held, camera_moves)
+            if rigid_centre:
+                lc, rigid_problems = _rigid_motion(lc, main.scene, set(rigid_centre), rigid_centre,
+                                                   _object_matrices(depsgraph, set(rigid_centre))[0])
+                step_warnings = list(step_warnings) + rigid_problems
             for message in step_warnings:
                 if message not in warnings:
                     warnings.append(message)

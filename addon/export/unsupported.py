@@ -8,8 +8,8 @@ setting (nothing is dropped silently).
 for which Lightcuts and Cycles render the same image; only settings that
 change a Cycles render are named:
 
-- render, with motion blur on (it is rendered: motion.py): the Rolling
-  Shutter; objects with Deformation Blur off that deform.
+- render, with motion blur on (it is rendered: motion.py, which names an
+  object whose Deformation Blur off it cannot honour): the Rolling Shutter.
 - view layer: light groups with indirect light on (their passes hold direct
   light only), and Blender passes switched on that the engine
   does not produce (the passes it writes are listed in ``passes.py``);
@@ -107,17 +107,6 @@ def _render_settings(scene, view_layer, warnings):
     if _motion_blur_on(scene, view_layer) and getattr(cycles, "rolling_shutter_type", "NONE") != "NONE":
         warnings.append("Rolling Shutter (Render Properties > Motion Blur) is not supported; every row "
                         "sees the same shutter times")
-
-
-def _deform_motion_off(ob) -> bool:
-    """Object > Visibility > Motion Blur on, Deformation off, on a mesh
-    that deforms (modifiers or shape keys): Cycles would blur its motion
-    only."""
-    cycles = getattr(ob, "cycles", None)
-    if cycles is None or ob.type != 'MESH' or not getattr(cycles, "use_motion_blur", True):
-        return False
-    return not getattr(cycles, "use_deform_motion", True) and bool(
-        len(ob.modifiers) or getattr(ob.data, "shape_keys", None) is not None)
 
 
 def _view_layer_settings(view_layer, produced: set, warnings, indirect=False):
@@ -220,15 +209,10 @@ def unsupported_settings(depsgraph, settings=None, produced_passes=()) -> list[s
         settings = getattr(scene, "lightcuts", None)
     indirect = bool(getattr(settings, "use_indirect", False))
     _render_settings(scene, depsgraph.view_layer, warnings)
-    motion = _motion_blur_on(scene, depsgraph.view_layer)
     _view_layer_settings(depsgraph.view_layer, set(produced_passes), warnings, indirect)
     materials = {}
     for ob in depsgraph.objects:
         _object_settings(ob, indirect, warnings)
-        original = getattr(ob, "original", None) or ob
-        if motion and _deform_motion_off(original):
-            warnings.append(f"Object '{original.name}': Deformation Blur off is not supported; its deformation "
-                            "is motion blurred too")
         for slot in getattr(ob, "material_slots", ()):
             if slot.material is not None:
                 original = getattr(slot.material, "original", None) or slot.material

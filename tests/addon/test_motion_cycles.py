@@ -113,14 +113,11 @@ def test_moving_light_and_unsupported_motion_are_named(addon):
     light = bpy.data.objects["PointWarm"]
     light.parent = bpy.data.objects["BoxA"]           # moves with the box
     light.matrix_parent_inverse = bpy.data.objects["BoxA"].matrix_world.inverted()
-    bpy.data.objects["BoxA"].cycles.use_deform_motion = False
-    bpy.data.objects["BoxA"].modifiers.new("Bend", "SIMPLE_DEFORM")
     scene.cycles.rolling_shutter_type = "TOP"
     scene.lightcuts.motion_steps = 2
     record = render_with_lightcuts(scene)
     warnings = [m for level, m in record["reports"] if level == "WARNING"]
     assert any("'PointWarm'" in m and "shutter" in m for m in warnings), warnings
-    assert any("'BoxA'" in m and "Deformation Blur" in m for m in warnings), warnings
     assert any("Rolling Shutter" in m for m in warnings), warnings
     assert not any("'PointExposure'" in m for m in warnings), warnings
 
@@ -168,3 +165,39 @@ def test_emissive_mesh_lights_move_and_the_rest_is_shared(addon):
         xs.append(box_x.mean())
     np.testing.assert_allclose(np.diff(xs), 0.12, atol=1e-5)     # 0.6 m/frame, 0.2 frames apart
     assert steps[-1].oriented_position[lamps:, 0].min() > steps[0].oriented_position[lamps:, 0].max() - 0.8
+
+
+def _step_triangles(record, name):
+    main, steps = record["scene"], record["motion"].steps
+    return ([s.tri_vertices[s.tri_object == s.object_names.index(name)] for s in steps],
+            main.tri_vertices[main.tri_object == main.object_names.index(name)])
+
+
+def test_deformation_blur_off_moves_the_shape_at_the_centre(addon):
+    """Deformation off (Cycles: transform blur only): a box that only
+    deforms stands still at its shape at the shutter's centre; a moving
+    box under a (static) modifier moves rigidly, as with deformation on."""
+    scene = motion_scenes.build_motion_scene("deform")
+    bpy.data.objects["BoxA"].cycles.use_deform_motion = False
+    scene.lightcuts.motion_steps = 3
+    record = render_with_lightcuts(scene)
+    steps, centre = _step_triangles(record, "BoxA")
+    for tris in steps:
+        np.testing.assert_allclose(tris, centre, atol=1e-6)
+    scene.render.use_motion_blur = True
+    bpy.data.objects["BoxA"].cycles.use_deform_motion = True
+    deformed, _ = _step_triangles(render_with_lightcuts(scene), "BoxA")
+    assert np.abs(deformed[0] - centre).max() > 0.3          # (with deformation the top slides)
+
+    scene = motion_scenes.build_motion_scene("object")
+    box = bpy.data.objects["BoxA"]
+    box.modifiers.new("Twist", "SIMPLE_DEFORM").deform_axis = "Z"
+    scene.lightcuts.motion_steps = 3
+    on, _ = _step_triangles(render_with_lightcuts(scene), "BoxA")
+    box.cycles.use_deform_motion = False
+    record = render_with_lightcuts(scene)
+    off, centre = _step_triangles(record, "BoxA")
+    for a, b in zip(on, off):
+        np.testing.assert_allclose(b, a, atol=2e-5)
+    assert np.abs(off[0] - centre).max() > 0.1               # (it moves)
+    assert not any("Deformation Blur" in m for level, m in record["reports"]), record["reports"]

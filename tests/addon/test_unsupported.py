@@ -93,14 +93,6 @@ def _set_rolling_shutter(scene):
     return ("Rolling Shutter",)
 
 
-def _set_deform_blur_off(scene):
-    scene.render.use_motion_blur = True
-    box = bpy.data.objects["Box"]
-    box.cycles.use_deform_motion = False
-    box.modifiers.new("Bend", "SIMPLE_DEFORM")
-    return ("Box", "Deformation Blur")
-
-
 def _set_dof_ratio(scene):
     cam = scene.camera.data
     cam.dof.use_dof = True
@@ -175,7 +167,6 @@ KINDS = {f.__name__[5:]: f for f in (
     _set_principled_anisotropic, _set_principled_diffuse_roughness,
     _set_glossy_visibility, _set_light_diffuse_visibility,
     _set_diffuse_visibility_indirect, _set_object_light_group, _set_view_layer_light_groups, _set_rolling_shutter,
-    _set_deform_blur_off,
     _set_dof_ratio, _set_collection_indirect_only, _set_volume_material, _set_world_volume,
     _set_displacement, _set_hair, _set_volume_object, _set_pass_vector, _set_shadow_catcher_pass)}
 
