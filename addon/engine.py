@@ -187,13 +187,18 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
         self.update_stats("", "Lightcuts | exporting scene")
         motion = None
         try:
-            from .export.motion import export_motion, motion_blur_enabled
+            from .export.motion import ExportCancelled, export_motion, motion_blur_enabled
             if not self.is_preview and motion_blur_enabled(scene, depsgraph.view_layer):
                 # the scene at the shutter times (export/motion.py), the main
                 # export at the shutter's centre
-                exported_motion = export_motion(
-                    depsgraph, props, self.frame_set,
-                    lambda dg, p, cam: export_scene(dg, p, camera_object=cam), camera_object=self.camera_override)
+                try:
+                    exported_motion = export_motion(
+                        depsgraph, props, self.frame_set,
+                        lambda dg, p, cam: export_scene(dg, p, camera_object=cam), camera_object=self.camera_override,
+                        cancel=self.cancel_requested)
+                except ExportCancelled:
+                    LAST_RENDER["cancelled"] = True
+                    return
                 exported, motion = exported_motion.main, exported_motion.motion
                 LAST_RENDER["motion_full_exports"] = exported_motion.full_exports
                 export_warnings = exported_motion.warnings

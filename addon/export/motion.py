@@ -283,12 +283,18 @@ def export_step(depsgraph, main, camera_object=None, camera_moves=True):
     return dataclasses.replace(base, **fields), warnings
 
 
-def export_motion(depsgraph, props, frame_set, export, camera_object=None, steps: int | None = None) -> MotionExport:
+class ExportCancelled(Exception):
+    """Esc pressed while the shutter times were exported (the frame is restored)."""
+
+
+def export_motion(depsgraph, props, frame_set, export, camera_object=None, steps: int | None = None,
+                  cancel=None) -> MotionExport:
     """Export ``depsgraph`` at the shutter's centre and at ``steps`` shutter
     times (default props.motion_steps). frame_set(frame, subframe):
     re-evaluates the depsgraph (RenderEngine.frame_set); export(depsgraph,
     props, camera_object) -> ExportResult (export.scene.export_scene). The
-    frame is restored afterwards. Raises ExportError as export does."""
+    frame is restored afterwards. Raises ExportError as export does, and
+    ExportCancelled when cancel() turns true between two times."""
     scene = depsgraph.scene
     steps = int(steps if steps is not None else getattr(props, "motion_steps", 16))
     offsets, delta = shutter_offsets(scene, steps)
@@ -312,6 +318,8 @@ def export_motion(depsgraph, props, frame_set, export, camera_object=None, steps
         scenes = []
         full = 0
         for offset in offsets:
+            if cancel is not None and cancel():
+                raise ExportCancelled()
             frame_set(*_split_time(t0 + float(offset)))
             lc, step_warnings = (export_step(depsgraph, main, camera_object, camera_moves)
                                  if main.parts is not None else (None, []))

@@ -201,3 +201,22 @@ def test_deformation_blur_off_moves_the_shape_at_the_centre(addon):
         np.testing.assert_allclose(b, a, atol=2e-5)
     assert np.abs(off[0] - centre).max() > 0.1               # (it moves)
     assert not any("Deformation Blur" in m for level, m in record["reports"]), record["reports"]
+
+
+def test_esc_while_the_shutter_times_export_stops_and_restores_the_frame(addon, monkeypatch):
+    from lightcuts_addon import engine
+    scene = motion_scenes.build_motion_scene("object")
+    scene.lightcuts.motion_steps = 8
+    calls = []
+
+    def test_break(self):
+        calls.append(1)
+        return len(calls) > 2          # during the export of the shutter times
+
+    monkeypatch.setattr(engine.LightcutsRenderEngine, "cancel_requested", test_break)
+    record = render_with_lightcuts(scene)
+    assert record["cancelled"] and record["result"] is None
+    assert scene.frame_current == motion_scenes.FRAME and scene.frame_subframe == 0.0
+    monkeypatch.undo()
+    record = render_with_lightcuts(scene)
+    assert not record["cancelled"] and record["stats"].motion_steps == 8
