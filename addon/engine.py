@@ -109,6 +109,7 @@ def make_settings(props):
         error=float(props.error), max_cut=int(props.max_cut), spp=int(props.spp),
         lens_samples=int(getattr(props, "lens_samples", 16)),
         motion_steps=int(getattr(props, "motion_steps", 16)),
+        glossy_samples=int(getattr(props, "glossy_samples", RenderSettings.default("glossy_samples"))),
         error_floor=float(props.error_floor),
         tile_size=int(props.tile_size), threads=int(props.threads) or None,
         processes=bool(props.use_processes),

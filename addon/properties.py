@@ -70,6 +70,13 @@ class LightcutsRenderSettings(bpy.types.PropertyGroup):
                     "camera sample shaded (each its own geometry and lightcut); more steps, smoother "
                     "blur of fast motion, each step costs a full render",
         **_core("motion_steps", soft_max=128))
+    glossy_samples: IntProperty(
+        name="Glossy Samples",
+        description="Reflection rays sampled from each rough glossy lobe (GGX rougher than a mirror) at a "
+                    "path's first glossy bounce, their hits shaded by Lightcuts: the glossy indirect light "
+                    "that Cycles' Glossy bounces (Light Paths) include; later bounces take one ray each. "
+                    "0: the lobes are lit by the lights alone",
+        **_core("glossy_samples", soft_max=64))
     seed: IntProperty(
         name="Seed",
         description="Seed of the light conversions and pixel samples",

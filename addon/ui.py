@@ -44,6 +44,7 @@ class LIGHTCUTS_RENDER_PT_settings(LightcutsPanel, bpy.types.Panel):
         camera = context.scene.camera
         sub.active = bool(camera and camera.type == 'CAMERA' and camera.data.dof.use_dof)
         sub.prop(settings, "lens_samples")
+        col.prop(settings, "glossy_samples")
         col.prop(settings, "seed")
         col = layout.column(align=True)
         col.prop(settings, "tile_size")

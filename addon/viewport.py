@@ -413,6 +413,7 @@ class ViewportExport:
         scene = Scene(tri_vertices=self.tri_vertices, tri_normals=self.tri_normals,
                       tri_material=self.tri_material, mat_diffuse=d, mat_specular=s, mat_exponent=e,
                       mat_names=names, world_color=np.asarray(world, np.float32).reshape(3),
+                      emission_as_lights=1, world_as_lights=int(world_dir["directional_direction"].shape[0] > 0),
                       **self._material_fields, **self._objects, **camera, **fields)
         if scene.n_lights == 0:
             raise ExportError("No lights: add a point, spot, area or sun light, or give the world "

@@ -259,3 +259,46 @@ def f82_tint_b(f0, tint):
     f = 6.0 / 7.0
     f5 = f ** 5
     return (f0 + (1 - f0) * f5) * (7.0 / (f5 * f)) * (1 - tint)
+
+
+# ---------------------------------------------------------------------------
+# sampling reflection directions (the glossy bounce, specular.py)
+# ---------------------------------------------------------------------------
+def sample_vndf(wo_local, alpha, u1, u2):
+    """(R,3) float64 half vectors h (local frame, z the normal) distributed
+    as the visible normals of an isotropic GGX lobe of width alpha (R,)
+    seen from wo_local (R,3) (z > 0), from uniform u1, u2 (R,) in [0, 1):
+    Dupuy & Benyoub 2023's spherical caps (Cycles' microfacet_ggx_sample_vndf
+    samples the same density, Heitz 2018's D_wo(h) = G1(wo) max(0, wo.h) D(h) / (n.wo)).
+
+        v = normalise(alpha wo_x, alpha wo_y, wo_z)       (the hemisphere configuration)
+        z = (1 - u2) (1 + v_z) - v_z, phi = 2 pi u1       (a point of the cap of the sphere)
+        c = (sqrt(1 - z^2) cos phi, sqrt(1 - z^2) sin phi, z)
+        h = normalise(alpha (c + v)_x, alpha (c + v)_y, (c + v)_z)
+    """
+    a = np.asarray(alpha, np.float64)[:, None]
+    v = np.asarray(wo_local, np.float64) * np.concatenate([a, a, np.ones_like(a)], axis=1)
+    v /= np.maximum(np.linalg.norm(v, axis=1, keepdims=True), 1e-30)
+    z = (1 - np.asarray(u2, np.float64)) * (1 + v[:, 2]) - v[:, 2]
+    s = np.sqrt(np.clip(1 - z * z, 0, 1))
+    phi = 2 * math.pi * np.asarray(u1, np.float64)
+    c = np.stack([s * np.cos(phi), s * np.sin(phi), z], axis=1) + v
+    h = c * np.concatenate([a, a, np.ones_like(a)], axis=1)
+    return h / np.maximum(np.linalg.norm(h, axis=1, keepdims=True), 1e-30)
+
+
+def reflection_weight(a2, cos_o, cos_i, f):
+    """(R,3) the weight f cos_i / pdf of a reflection sampled by sample_vndf:
+    with pdf = D_wo(h) / (4 wo.h) and f cos_i = F D G2 / (4 n.wo),
+
+        weight = F G2 / G1(wo) = F (1 + Lambda(wo)) / (1 + Lambda(wo) + Lambda(wi))
+
+    a2 (R,) = alpha^2, cos_o = n.wo, cos_i = n.wi (R,) (0 where wi is below
+    the normal: weight 0), f (R,3) the Fresnel factor F(wi.h) (the point's,
+    its multiscatter weight included)."""
+    a2 = np.asarray(a2, np.float64)
+    ok = np.asarray(cos_i) > 0
+    lam_o = lambda_ggx(a2, np.asarray(cos_o, np.float64))
+    lam_i = lambda_ggx(a2, np.where(ok, cos_i, 1.0).astype(np.float64))
+    g = np.where(ok, (1 + lam_o) / (1 + lam_o + lam_i), 0.0)
+    return np.asarray(f, np.float64) * g[:, None]

@@ -78,6 +78,10 @@ _OPTIONAL_SCALARS = {"n_vpl": 0, "vpl_clamp": 0.0,
                      # the rays that see the world's background (AREA_* bits:
                      # its Ray Visibility > Camera, Glossy, Transmission)
                      "world_visibility": 7,
+                     # what the lights stand for (specular.py: glossy rays gather no
+                     # emission from it): 1 = every surface's emission is lights
+                     # (the add-on's emitters), the world is directional lights
+                     "emission_as_lights": 0, "world_as_lights": 0,
                      # panoramic cameras (camera_type "PANO", camera.panorama_directions):
                      # Cycles' type, the equirectangular ranges (radians), the
                      # fisheyes' fov (radians), lens and sensor after the fit (mm)
@@ -319,6 +323,10 @@ class Scene:
     light_group_names: tuple = ()
     world_light_group: int = -1                      # the background seen goes to this group's pass
     world_visibility: int = 7                        # AREA_* bits of the rays that see the background
+    # 1: the lights stand for the surfaces' emission / the world (glossy rays
+    # gather none of it, specular.py); 0: they are seen only
+    emission_as_lights: int = 0
+    world_as_lights: int = 0
     # lightsets.LightSets.of's cache ((rules,) once resolved; reset by validate)
     _light_sets: tuple | None = dataclasses.field(default=None, init=False, repr=False, compare=False)
 

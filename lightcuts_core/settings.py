@@ -125,12 +125,17 @@ class RenderSettings:
     glossy_bounces: int = _setting(4, 0)
     transmission_bounces: int = _setting(12, 0)
     transparent_bounces: int = _setting(8, 0)
+    # The glossy bounce (specular.py): reflection rays sampled from each GGX
+    # lobe rougher than a mirror at a path's first glossy bounce (later
+    # bounces: one), their hits shaded by Lightcuts; 0: none (the lobe is
+    # lit by the lights alone). docs/MATERIALS.md, "Glossy bounce".
+    glossy_samples: int = _setting(4, 0, 1024)
 
     def path_limits(self):
         """specular.PathLimits of these settings."""
         from .specular import PathLimits
         return PathLimits(self.max_bounces, self.glossy_bounces, self.transmission_bounces,
-                          self.transparent_bounces)
+                          self.transparent_bounces, glossy_samples=self.glossy_samples, seed=self.seed)
 
     @classmethod
     def default(cls, name: str):

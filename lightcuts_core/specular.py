@@ -20,12 +20,31 @@ throughput beta, with the surface's coverage ``alpha``, into
   entering through the front face, 1 / ior leaving; total internal
   reflection refracts nothing);
 - a transparent ray, ``beta * (1 - alpha)``, straight on (alpha-cut cards,
-  the Transparent BSDF).
+  the Transparent BSDF);
+- glossy rays (the glossy bounce, PathLimits.glossy_samples): from a GGX
+  lobe rougher than a mirror (surface.MIRROR_ROUGHNESS), N reflection
+  directions sampled from the lobe's visible normals
+  (microfacet.sample_vndf; stratified: N-rooks over the two dimensions),
+  each of weight ``beta * alpha * f cos / pdf / N`` =
+  ``beta * alpha * F(wo.h) G2 / G1(wo) / N`` (microfacet.reflection_weight).
+  The first glossy bounce of a path takes N rays, the later ones one each
+  (the number of rays grows linearly with the bounces, not as N^k). Where
+  they hit, Lightcuts shades weighted secondary points as it does behind a
+  mirror: light that reached the lobe by one bounce off the surroundings.
+  The lobe's direct light is already Lightcuts' (its shading point's
+  cut), so a glossy ray gathers no emission from what is represented as a
+  light (a one-sample MIS that gives the whole weight to light sampling,
+  which Cycles' NEE + MIS total equals): not the area lights' shapes, not
+  emissive surfaces when ``Scene.emission_as_lights`` (the add-on's
+  export turns them into lights), not the world when
+  ``Scene.world_as_lights`` (exported as directional lights); a mirror or
+  glass bounce after it gathers again (lights seen through mirrors are no
+  light's shading).
 
 The continued rays are traced together in the next round of the wavefront,
 and so on until no ray is left. Bounce limits as Cycles counts them
-(kernel/integrator/path_state.h): a mirror or dielectric reflection counts
-a glossy bounce, a refraction a transmission bounce, both count towards the
+(kernel/integrator/path_state.h): a mirror, dielectric or glossy-sampled
+reflection counts a glossy bounce, a refraction a transmission bounce, both count towards the
 total ``max_bounces``; a straight-through ray counts a transparent bounce.
 A ray whose bounce goes beyond a limit is still traced, but only gathers
 the emission and background it sees (Cycles' "terminate after transparent":
@@ -69,6 +88,16 @@ AREA_PAIRS_PER_STEP = 1 << 20
 # Continued rays whose throughput luminance falls below this are dropped.
 MIN_THROUGHPUT = 1e-6
 
+# Russian roulette on the glossy rays after a path's first glossy bounce:
+# such a ray goes on with probability p = min(1, w / GLOSSY_ROULETTE), w the
+# largest channel of its bounce's weight F G2 / G1 (its throughput's
+# shrink), and carries 1 / p more (unbiased). A dielectric layer's bounce
+# (w ~ 0.04-0.2) mostly ends; a metal's or a glossy floor's goes on.
+# Measured on the interior (docs/PERFORMANCE.md): the chains of
+# Principled surfaces reflecting each other took 2/3 of the secondary
+# points for 0.6% of the floor's light.
+GLOSSY_ROULETTE = 0.5
+
 
 @dataclasses.dataclass
 class PathLimits:
@@ -80,11 +109,18 @@ class PathLimits:
     glossy: int = 4
     transmission: int = 12
     transparent: int = 8
+    # Glossy rays per shading point at a path's first glossy-sampled bounce
+    # from a GGX lobe rougher than a mirror (module docstring; 0: none, the
+    # lobe is lit by the lights alone); seed: their random numbers.
+    glossy_samples: int = 0
+    seed: int = 0
 
     def validate(self) -> "PathLimits":
         for name in ("max_bounces", "glossy", "transmission", "transparent"):
             if int(getattr(self, name)) < 0:
                 raise ValueError(f"{name} bounces must be >= 0, got {getattr(self, name)}")
+        if int(self.glossy_samples) < 0:
+            raise ValueError(f"glossy samples must be >= 0, got {self.glossy_samples}")
         return self
 
 
@@ -267,6 +303,10 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
     shade = np.ones(n_rays, bool)        # within the limits: shading points
     straight = np.ones(n_rays, bool)     # camera ray or alpha continuations only
     kind = np.full(n_rays, AREA_CAMERA, np.int32)   # which rays see which area lights
+    sees = np.ones(n_rays, bool)         # gathers what is represented as lights (not a glossy ray)
+    split = np.zeros(n_rays, bool)       # the path took its N glossy rays already
+    glossy_gather = _glossy_gather(scene)
+    rng = np.random.default_rng(np.random.SeedSequence([int(limits.seed) & 0xFFFFFFFF, 0x6105]))
     camera = True
     first = (np.zeros(0, np.int64), np.zeros(0, np.int32), _concat_points([]))
     if valid is not None:
@@ -291,8 +331,11 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
             hits.t[hits.t > tmax] = np.inf
         hits.tri[~np.isfinite(hits.t)] = -1
         # Area, point and spot lights crossed before the surface (or the clip plane).
+        # (glossy rays see none: the lights shade their lobe)
         t_end = np.minimum(hits.t, tmax) if camera else hits.t
-        seen = area_radiance(scene, org, dirn, t_end, kind) + sphere_radiance(scene, org, dirn, t_end, kind)
+        seen_kind = np.where(sees, kind, 0).astype(np.int32)
+        seen = (area_radiance(scene, org, dirn, t_end, seen_kind)
+                + sphere_radiance(scene, org, dirn, t_end, seen_kind))
         lit_rays = np.flatnonzero(seen.max(1) > 0)
         if lit_rays.size:
             np.add.at(emission, sample[lit_rays], beta[lit_rays] * seen[lit_rays])
@@ -310,12 +353,15 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
         # Misses: the world background.
         if missed.any():
             m = np.flatnonzero(missed)
-            # (seen by the rays the world's Ray Visibility names)
+            # (seen by the rays the world's Ray Visibility names; by glossy
+            # rays only when the world is no lights, GlossyGather)
             seen_bg = (int(getattr(scene, "world_visibility", 7)) & kind[m]) != 0
+            if not glossy_gather.background:
+                seen_bg &= sees[m]
             np.add.at(background, sample[m], beta[m] * seen_bg[:, None]
                       * (world if getattr(scene, "world_env_image", None) is None
                          else background_radiance(scene, dirn[m])))
-            np.add.at(emission, sample[m], beta[m] * sun_radiance(scene, dirn[m], kind[m]))   # suns' disks
+            np.add.at(emission, sample[m], beta[m] * sun_radiance(scene, dirn[m], seen_kind[m]))   # suns' disks
             s = m[straight[m]]
             np.add.at(escaped, sample[s], beta[s].mean(1))
         hit, points, surf = surface_points(scene, tri_normal_geo, org, dirn, hits)
@@ -328,6 +374,8 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
         coverage = hb * alpha[:, None]
         # Emission seen: beta alpha L_e.
         lit = np.flatnonzero(surf.emission.max(1) > 0)
+        if lit.size and not glossy_gather.emission:
+            lit = lit[sees[hit][lit]]
         if lit.size:
             np.add.at(emission, hs[lit], coverage[lit] * surf.emission[lit])
         # Shading points: beta alpha (rho_d, rho_s).
@@ -340,10 +388,11 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
         # Continued rays.
         entering = (tri_normal_geo[hits.tri[hit]] * dirn[hit]).sum(1) < 0
         nxt = _continue(hit, entering, points, surf, coverage, hb, dirn, limits, offset,
-                        glossy, transmission, transparent, bounces, shade, straight)
+                        glossy, transmission, transparent, bounces, shade, straight,
+                        (sees, split, glossy_gather.any, rng))
         if nxt is None:
             break
-        rows, new_beta, new_org, new_dir, counters, new_shade, new_straight, new_kind = nxt
+        rows, new_beta, new_org, new_dir, counters, new_shade, new_straight, new_kind, new_sees, new_split = nxt
         keep = luminance(new_beta) > MIN_THROUGHPUT
         sample = hs[rows][keep]
         beta = new_beta[keep]
@@ -351,6 +400,7 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
         dirn = np.ascontiguousarray(new_dir[keep], np.float32)
         glossy, transmission, transparent, bounces = (c[keep] for c in counters)
         shade, straight = new_shade[keep], new_straight[keep]
+        sees, split = new_sees[keep], new_split[keep]
         kind = np.where(new_kind[keep] == 0, kind[hit][rows][keep], new_kind[keep]).astype(np.int32)
         camera = False
 
@@ -381,20 +431,24 @@ def _intersect(tracer, camera_tracer, org, dirn, straight):
 
 
 def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverage, beta, direction, limits,
-              offset, glossy, transmission, transparent, bounces, shade, straight):
+              offset, glossy, transmission, transparent, bounces, shade, straight, gloss):
     """The rays that continue from the hits (rows index the hits): mirror
-    and dielectric reflections, refractions and straight-through rays.
-    entering (H,) bool: the ray hit the triangle's front face (its
-    geometric normal against the ray). Returns None when there are none."""
+    and dielectric reflections, glossy rays, refractions and straight-through
+    rays. entering (H,) bool: the ray hit the triangle's front face (its
+    geometric normal against the ray). gloss: (sees, split (R,) bool of the
+    wavefront's rays, whether glossy rays beyond the limits gather anything,
+    the random generator). Returns None when there are none."""
     d = direction[hit].astype(np.float64)
     n = points.normal.astype(np.float64)          # faced to the incoming side
     ng = points.geo_normal.astype(np.float64)     # faced to the incoming side
     x = points.position.astype(np.float64)
     g, tr, tp, b = glossy[hit], transmission[hit], transparent[hit], bounces[hit]
     alive = shade[hit]   # rays beyond a limit gather emission only (they stopped here)
-    out = []   # (rows, beta, origin, direction, (g, tr, tp, b), shade)
+    sees, split, glossy_gathers, rng = gloss
+    sees, split = sees[hit], split[hit]
+    out = []   # (rows, beta, origin, direction, (g, tr, tp, b), shade, straight, kind, sees, split)
 
-    def add(rows, w, dd, counters, within, is_straight, ray_kind):
+    def add(rows, w, dd, counters, within, is_straight, ray_kind, ray_sees=True, ray_split=None):
         # The ray starts on its own line, just off the surface: at offset /
         # |cos| along its direction (at least offset off the plane up to
         # ~87 degrees from the normal), so its hits are those of the exact
@@ -402,7 +456,8 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
         if rows.size:
             cos = np.abs((dd * ng[rows]).sum(1))
             o = x[rows] + dd * (offset / np.maximum(cos, 0.05))[:, None]
-            out.append((rows, w, o, dd, counters, within, is_straight, ray_kind))
+            out.append((rows, w, o, dd, counters, within, is_straight, ray_kind,
+                        np.broadcast_to(ray_sees, rows.shape), split[rows] if ray_split is None else ray_split))
 
     # Mirror reflection.
     mw = coverage * surf.mirror
@@ -442,12 +497,23 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
                 (tr[rk] + 1 <= limits.transmission) & (b[rk] + 1 <= limits.max_bounces), False,
                 AREA_TRANSMISSION)
 
+    # Glossy rays from GGX lobes rougher than a mirror (the module docstring).
+    lobe = points.ggx_lobe
+    if int(limits.glossy_samples) > 0 and lobe is not None:
+        within = alive & (g + 1 <= limits.glossy) & (b + 1 <= limits.max_bounces)
+        rows = np.flatnonzero(lobe & (alive if glossy_gathers else within) & (coverage.max(1) > 0))
+        if rows.size:
+            r, w, dd = _glossy_rays(rows, split, d, n, ng, points.ggx, coverage, int(limits.glossy_samples), rng)
+            add(r, w, dd, (g[r] + 1, tr[r], tp[r], b[r] + 1), within[r], False, AREA_GLOSSY,
+                ray_sees=False, ray_split=np.ones(r.size, bool))
+
     # Straight on through the uncovered part (1 - alpha).
     pw = beta * (1.0 - surf.alpha.astype(np.float64))[:, None]
     rows = np.flatnonzero((pw.max(1) > 0) & (tp < limits.transparent))
     if rows.size:
         add(rows, pw[rows], d[rows],
-            (g[rows], tr[rows], tp[rows] + 1, b[rows]), alive[rows], straight[hit][rows], 0)
+            (g[rows], tr[rows], tp[rows] + 1, b[rows]), alive[rows], straight[hit][rows], 0,
+            ray_sees=sees[rows])
 
     if not out:
         return None
@@ -459,6 +525,89 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
     within = np.concatenate([o[5] for o in out])
     is_straight = np.concatenate([np.broadcast_to(o[6], o[0].shape) for o in out])
     ray_kind = np.concatenate([np.full(o[0].shape, o[7], np.int32) for o in out])   # 0: the parent's
+    ray_sees = np.concatenate([o[8] for o in out])
+    ray_split = np.concatenate([o[9] for o in out])
     # A ray beyond its limits gathers emission and background only, and ends
     # at its next surface (through transparent ones, up to their limit).
-    return rows, w, org, dirs, counters, within, is_straight, ray_kind
+    return rows, w, org, dirs, counters, within, is_straight, ray_kind, ray_sees, ray_split
+
+
+@dataclasses.dataclass
+class GlossyGather:
+    """What a glossy ray gathers where it ends (the module docstring):
+    emission (bool) of the surfaces it hits, background (bool) where it
+    misses; any: either (else rays beyond the bounce limits are not traced)."""
+
+    emission: bool
+    background: bool
+
+    @property
+    def any(self) -> bool:
+        return self.emission or self.background
+
+
+def _glossy_gather(scene) -> GlossyGather:
+    """GlossyGather of ``scene``: a glossy ray gathers the surfaces' emission
+    unless Scene.emission_as_lights, the world's background unless
+    Scene.world_as_lights or the world is black."""
+    world = np.asarray(scene.world_color, np.float64)
+    return GlossyGather(emission=not bool(getattr(scene, "emission_as_lights", 0)),
+                        background=bool(world.max() > 0) and not bool(getattr(scene, "world_as_lights", 0)))
+
+
+def _stratified(n_rows: int, k: int, rng) -> tuple:
+    """(u1, u2) (n_rows * k,) float64 in [0, 1): for each row, k samples
+    stratified in both dimensions (N-rooks: u = (pi(j) + xi) / k, pi a
+    random permutation of the strata per row and dimension)."""
+    perm1 = np.argsort(rng.random((n_rows, k)), axis=1)
+    perm2 = np.argsort(rng.random((n_rows, k)), axis=1)
+    u1 = (perm1 + rng.random((n_rows, k))) / k
+    u2 = (perm2 + rng.random((n_rows, k))) / k
+    return u1.reshape(-1), u2.reshape(-1)
+
+
+def _glossy_rays(rows, split, d, n, ng, ggx, coverage, n_samples, rng):
+    """Glossy rays of the hits ``rows`` (their GGX lobes): N = n_samples
+    each where the path has not split yet (split (H,) bool), else one.
+    d, n, ng (H,3) float64 the incoming directions, faced shading and
+    geometric normals; ggx (H,14) the lobes (shading.ShadingPoints.ggx);
+    coverage (H,3) beta alpha. Returns (rows (R,) of the rays' hits, their
+    weights (R,3) coverage F G2 / G1(wo) / N, directions (R,3)); rays whose
+    direction is below the shading or the geometric normal are dropped, the
+    single rays of later bounces go through the Russian roulette
+    (GLOSSY_ROULETTE)."""
+    from .microfacet import fresnel, reflection_weight, sample_vndf
+    from .shading import GGX_MIN_COS_O, orthonormal_basis
+    out_rows, out_w, out_d = [], [], []
+    for later in (False, True):   # a path's first glossy bounce (N rays), the later ones (one)
+        base = rows[split[rows] == later]
+        k = 1 if later else n_samples
+        if base.size == 0:
+            continue
+        u1, u2 = _stratified(base.size, k, rng)
+        r = np.repeat(base, k)
+        wo = -d[r]
+        nn = n[r]
+        t, bt = orthonormal_basis(nn)
+        cos_o = (wo * nn).sum(1)
+        local = np.stack([(wo * t).sum(1), (wo * bt).sum(1), np.maximum(cos_o, 1e-7)], axis=1)
+        lobe = ggx[r].astype(np.float64)
+        a2 = lobe[:, 0]
+        h = sample_vndf(local, np.sqrt(a2), u1, u2)           # alpha = sqrt(a2)
+        hw = h[:, :1] * t + h[:, 1:2] * bt + h[:, 2:3] * nn      # world space
+        c = (wo * hw).sum(1)
+        wi = 2 * c[:, None] * hw - wo                              # wi = 2 (wo.h) h - wo
+        cos_i = (wi * nn).sum(1)
+        f = fresnel(np.clip(c, 0, 1).astype(np.float32), lobe[:, 1].astype(np.float32),
+                    *(lobe[:, j:j + 3].astype(np.float32) for j in (2, 5, 8, 11)))
+        w = reflection_weight(a2, cos_o, cos_i, f)
+        ok = (cos_o >= GGX_MIN_COS_O) & (cos_i > 0) & ((wi * ng[r]).sum(1) > 0) & (w.max(1) > 0)
+        if later:   # (Russian roulette, GLOSSY_ROULETTE)
+            p = np.minimum(1.0, w.max(1) / GLOSSY_ROULETTE)
+            ok &= rng.random(r.size) < p
+            w /= np.maximum(p, 1e-12)[:, None]
+        w *= coverage[r] / k                                       # beta alpha F G2 / G1 / N
+        out_rows.append(r[ok])
+        out_w.append(w[ok])
+        out_d.append(wi[ok] / np.linalg.norm(wi[ok], axis=1, keepdims=True))
+    return np.concatenate(out_rows), np.concatenate(out_w), np.concatenate(out_d)

@@ -193,6 +193,10 @@ def _export_scene(depsgraph, settings, width, height, warnings, camera_object=No
         object_pass_index=meshes.object_pass_index,
         **materials.program_fields(),
         corner_attributes=meshes.attributes,
+        # every emissive surface lights the scene as emitters (emission.py) and
+        # the world as directional lights: glossy rays gather neither (specular.py)
+        emission_as_lights=1,
+        world_as_lights=int(world_dir["directional_direction"].shape[0] > 0),
         **camera_fields,
         **fields,
         **set_fields,

@@ -97,7 +97,8 @@ def test_properties_take_the_core_defaults_and_ranges(addon):
              "use_indirect": "indirect", "indirect_bounces": "indirect_bounces", "vpl_budget": "vpl_count",
              "vpl_clamp": "vpl_clamp", "block_split_cut": "block_split_cut",
              "block_coherence": "block_coherence", "lens_samples": "lens_samples",
-             "motion_steps": "motion_steps"}
+             "motion_steps": "motion_steps",
+             "glossy_samples": "glossy_samples"}
     for prop, field in names.items():
         p = rna[prop]
         default = RenderSettings.default(field)

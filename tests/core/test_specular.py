@@ -427,3 +427,120 @@ def test_widened_lobes_stay_within_the_cut_bounds(block_cuts):
     assert_within_cut_bound(lc, ref, f"block_cuts={block_cuts}")
     exact = render(scene, reference=False, error=0.0, block_cuts=block_cuts)
     np.testing.assert_allclose(exact.radiance, ref.radiance, rtol=2e-5, atol=1e-8)
+
+
+# -- the glossy bounce (GGX lobes rougher than a mirror) ---------------------------------
+
+def _glossy_program(colour, rough):
+    """The node program JSON of a Glossy BSDF (a GGX lobe) of colour and roughness."""
+    from lightcuts_core import shader_nodes as sn
+    return sn.Program([sn.Op("bsdf_glossy", 0, [list(colour), [rough], None])], 1, 0).to_json()
+
+
+def _furnace_plane(sky_lights):
+    """A white roughness-0.3 Glossy BSDF plane filling the view under a
+    uniform world 0.5, the world either only seen (a faint point light
+    lights nothing) or also 1,024 directional lights (world_as_lights)."""
+    from lightcuts_core import conversions
+    plane = (quad((0, 0, 0), (50, 0, 0), (0, 50, 0)), 0)
+    lights = omni((0, 0, 40), 1e-6)
+    if sky_lights:
+        d, irr = conversions.uniform_sky_to_directional(np.array([0.5, 0.5, 0.5]), 1024, 0)
+        lights = dict(directional_direction=d.astype(np.float32), directional_irradiance=irr.astype(np.float32),
+                      directional_solid_angle=np.full(1024, conversions.sky_sample_solid_angle(1024), np.float32))
+    scene = make_scene([plane], [dict(specular=1.0)], look_at((0, -2, 1.0), (0, 0.5, 0)), **lights)
+    scene.mat_program = (_glossy_program((1, 1, 1), 0.3),)
+    scene.world_color = np.float32([0.5, 0.5, 0.5])
+    scene.world_as_lights = int(sky_lights)
+    return scene.validate()
+
+
+def test_glossy_rays_reflect_the_seen_world_with_the_lobes_albedo():
+    """A white multiscatter GGX lobe reflects all it receives (Cycles'
+    compensation: W E = 1): under a world that only the glossy rays see,
+    the plane shows the world's 0.5 (the rays' mean over the image, within
+    1%); without glossy rays it is black."""
+    scene = _furnace_plane(sky_lights=False)
+    assert render(scene, glossy_samples=0).radiance.max() < 1e-3
+    res = render(scene, glossy_samples=16)
+    y = res.radiance.mean(-1)
+    assert y.mean() == pytest.approx(0.5, rel=0.01)
+    assert y.min() > 0.4 and y.max() < 0.6
+    assert np.all(res.alpha == 1)
+
+
+def test_glossy_rays_gather_nothing_the_lights_stand_for():
+    """The world exported as directional lights (world_as_lights): the
+    lights shade the lobe already, so the glossy rays that see the sky add
+    nothing (the image is the same with and without them) and the lobe's
+    energy is kept (the mean ~0.5 through the lights alone)."""
+    scene = _furnace_plane(sky_lights=True)
+    without = render(scene, glossy_samples=0)
+    with_rays = render(scene, glossy_samples=8)
+    np.testing.assert_array_equal(with_rays.radiance, without.radiance)
+    assert without.radiance.mean() == pytest.approx(0.5, rel=0.03)
+
+
+def test_glossy_rays_skip_emitters_that_are_lights():
+    """An emissive panel above a glossy plane: seen by the glossy rays as a
+    surface when its emission is not lights; with emission_as_lights (the
+    add-on's emitters) the rays gather none of it."""
+    plane = (quad((0, 0, 0), (5, 0, 0), (0, 5, 0)), 0)
+    panel = (quad((0, 1.5, 1.5), (1.5, 0, 0), (0, 0.3, 0.3)), 1)
+    mats = [dict(specular=1.0), dict(emission=2.0)]
+    scene = make_scene([plane, panel], mats, look_at((0, -2, 1.0), (0, 0.5, 0)), **omni((0, 0, 40), 1e-6))
+    scene.mat_program = (_glossy_program((0.8, 0.8, 0.8), 0.3), "")
+    scene = scene.validate()
+    seen = render(scene, glossy_samples=8)
+    camera_only = render(scene, glossy_samples=0)
+    assert seen.emission.sum() > 1.5 * camera_only.emission.sum()
+    scene.emission_as_lights = 1
+    lights = render(scene.validate(), glossy_samples=8)
+    np.testing.assert_array_equal(lights.emission, camera_only.emission)
+
+
+def _glossy_room():
+    """The content (diffuse floor replaced by a roughness-0.35 Principled-like
+    glossy floor: a diffuse base under a GGX coat) lit by the content's
+    lights, plus an alpha card and a mirror."""
+    from lightcuts_core import shader_nodes as sn
+    mats = [dict(diffuse=0.3, specular=1.0)] + CONTENT_MATS[1:] + [dict(specular=0.8, exponent=1e4)]
+    quads = _content() + [(quad((0, 0, 1.5), (0, 6, 0), (0, 0, 3)), 3)]
+    scene = make_scene(quads, mats, look_at((5.0, -3.5, 1.6), (1.0, 0.5, 0.3)), **CONTENT_LIGHTS)
+    floor = sn.Program([sn.Op("bsdf_diffuse", 0, [[0.3, 0.25, 0.2], None]),
+                        sn.Op("bsdf_glossy", 1, [[0.6, 0.6, 0.6], [0.35], None]),
+                        sn.Op("add_shader", 2, [0, 1])], 3, 2).to_json()
+    scene.mat_program = (floor, "", "", "")
+    scene.world_color = np.float32([0.05, 0.08, 0.1])
+    return scene.validate()
+
+
+@pytest.mark.parametrize("block_cuts", [True, False])
+def test_lightcuts_at_error_zero_equals_the_reference_with_glossy_rays(block_cuts):
+    """The glossy rays' secondary points are shared by Lightcuts and the
+    exact reference (the same paths): at error 0 the images agree."""
+    scene = _glossy_room()
+    ref = render(scene, reference=True, glossy_samples=4)
+    plain = render(scene, reference=True, glossy_samples=0)
+    lc = render(scene, reference=False, error=0.0, max_cut=10 ** 6, block_cuts=block_cuts,
+                visibility_grid=False, glossy_samples=4)
+    assert ref.stats.secondary_points > plain.stats.secondary_points + 500
+    # the floor gains the light of the walls and the card it reflects
+    assert ref.radiance.sum() > 1.02 * plain.radiance.sum()
+    np.testing.assert_allclose(lc.radiance, ref.radiance, rtol=2e-5, atol=1e-7)
+    np.testing.assert_allclose(lc.emission, ref.emission)
+
+
+def test_glossy_rays_count_glossy_bounces():
+    """Glossy bounces 0: no glossy ray shades anything (and, the world and
+    emission only seen, they still gather the background: the seen sky in
+    the floor); the glossy-sampled reflection counts towards max_bounces."""
+    scene = _glossy_room()
+    none = render(scene, glossy_samples=4, glossy_bounces=0)
+    off = render(scene, glossy_samples=0, glossy_bounces=0)
+    assert none.stats.secondary_points == off.stats.secondary_points == 0
+    assert render(scene, glossy_samples=4, max_bounces=0).stats.secondary_points == 0
+    one = render(scene, glossy_samples=4, glossy_bounces=1)
+    assert one.stats.secondary_points > 500
+    with pytest.raises(ValueError, match="glossy_samples"):
+        RenderSettings(glossy_samples=-1).validate()

@@ -188,6 +188,10 @@ def run_size(width, height, args):
           f"(corr. {100 * lc_rmse_c:.2f}%), luminance ratio {y.mean() / yr.mean():.4f}; phases: "
           + ", ".join(f"{k[5:]} {v:.2f}" for k, v in stats.items()
                       if k.startswith("time_") and isinstance(v, float) and v >= 0.05), flush=True)
+    # the floor: the bottom quarter of the image (its glossy lobe's bounce, issue 13)
+    q = img.shape[0] - img.shape[0] // 4
+    print(f"Floor (bottom quarter) mean luminance: Lightcuts {y[q:].mean():.4f}, Cycles reference "
+          f"{yr[q:].mean():.4f} (ratio {y[q:].mean() / yr[q:].mean():.4f})", flush=True)
     rows = []
     for n in args.sweep:
         cimg, cwall, ccpu = render_cycles(width, height, n, 7, args.threads, out + f"_cycles_{n}.exr")
