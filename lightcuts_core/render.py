@@ -657,8 +657,10 @@ class Renderer:
             # the shading points of every sample, sorted by sample.
             # (a panoramic camera's pixels outside its image: no ray, camera.py)
             valid = direction.any(axis=1) if scene.camera_type == "PANO" else None
+            # (the glossy rays' random numbers per pixel and sample: a region's are the frame's)
+            key = ((ys[q0:q1] * w + xs[q0:q1])[:, None] * spp + np.arange(spp)).reshape(-1)
             part = trace_camera_paths(scene, self.tracer, self.tri_normal_geo, origin, direction,
-                                      surface_points, settings.path_limits(), self.offset_scale, valid)
+                                      surface_points, settings.path_limits(), self.offset_scale, valid, key)
             if not settings.aovs:   # (the unweighted camera hits serve the data passes only)
                 part.camera_points = None
             parts.append(part)

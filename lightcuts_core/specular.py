@@ -276,7 +276,7 @@ def _concat_points(parts: list) -> ShadingPoints:
 
 def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface_points,
                        limits: PathLimits | None = None, offset: float = 0.0,
-                       valid: np.ndarray | None = None) -> CameraPaths:
+                       valid: np.ndarray | None = None, sample_key: np.ndarray | None = None) -> CameraPaths:
     """Trace S camera rays (origin, direction (S,3) float32, one per sample)
     and their specular continuations as a wavefront (module docstring).
     surface_points: render.surface_points (hits -> ShadingPoints and the
@@ -284,7 +284,9 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
     (shadow.shadow_offset). valid (S,) bool: the samples that have a ray
     (None: all); the others are not traced (no light, no background: black
     and, as Cycles 5.0.1 leaves them, measured, alpha 1 with the film
-    transparent or not: a panoramic camera's pixels outside its image circle)."""
+    transparent or not: a panoramic camera's pixels outside its image circle).
+    sample_key (S,) int64: each sample's key for the glossy rays' random
+    numbers (None: its index; render.py: pixel x spp + sample)."""
     limits = (limits or PathLimits()).validate()
     n_samples = origin.shape[0]
     emission = np.zeros((n_samples, 3))
@@ -306,7 +308,13 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
     sees = np.ones(n_rays, bool)         # gathers what is represented as lights (not a glossy ray)
     split = np.zeros(n_rays, bool)       # the path took its N glossy rays already
     glossy_gather = _glossy_gather(scene)
-    rng = np.random.default_rng(np.random.SeedSequence([int(limits.seed) & 0xFFFFFFFF, 0x6105]))
+    # each ray's path id (hashes of the seed, the sample's key and the
+    # branches taken): the glossy rays' random numbers, whatever the order
+    # of the wavefront or the pixels rendered (a border render's pixels are
+    # the full frame's)
+    keys = np.arange(n_samples, dtype=np.int64) if sample_key is None else np.asarray(sample_key, np.int64)
+    path = _mix(_mix(np.full(n_samples, int(limits.seed) & 0xFFFFFFFF, np.uint64), keys.astype(np.uint64)),
+                _PATH_CAMERA)[sample]
     camera = True
     first = (np.zeros(0, np.int64), np.zeros(0, np.int32), _concat_points([]))
     if valid is not None:
@@ -389,10 +397,10 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
         entering = (tri_normal_geo[hits.tri[hit]] * dirn[hit]).sum(1) < 0
         nxt = _continue(hit, entering, points, surf, coverage, hb, dirn, limits, offset,
                         glossy, transmission, transparent, bounces, shade, straight,
-                        (sees, split, glossy_gather.any, rng))
+                        (sees, split, glossy_gather.any, path))
         if nxt is None:
             break
-        rows, new_beta, new_org, new_dir, counters, new_shade, new_straight, new_kind, new_sees, new_split = nxt
+        rows, new_beta, new_org, new_dir, counters, new_shade, new_straight, new_kind, new_sees, new_split, new_path = nxt
         keep = luminance(new_beta) > MIN_THROUGHPUT
         sample = hs[rows][keep]
         beta = new_beta[keep]
@@ -400,7 +408,7 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
         dirn = np.ascontiguousarray(new_dir[keep], np.float32)
         glossy, transmission, transparent, bounces = (c[keep] for c in counters)
         shade, straight = new_shade[keep], new_straight[keep]
-        sees, split = new_sees[keep], new_split[keep]
+        sees, split, path = new_sees[keep], new_split[keep], new_path[keep]
         kind = np.where(new_kind[keep] == 0, kind[hit][rows][keep], new_kind[keep]).astype(np.int32)
         camera = False
 
@@ -444,11 +452,11 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
     x = points.position.astype(np.float64)
     g, tr, tp, b = glossy[hit], transmission[hit], transparent[hit], bounces[hit]
     alive = shade[hit]   # rays beyond a limit gather emission only (they stopped here)
-    sees, split, glossy_gathers, rng = gloss
-    sees, split = sees[hit], split[hit]
-    out = []   # (rows, beta, origin, direction, (g, tr, tp, b), shade, straight, kind, sees, split)
+    sees, split, glossy_gathers, path = gloss
+    sees, split, path = sees[hit], split[hit], path[hit]
+    out = []   # (rows, beta, origin, direction, (g, tr, tp, b), shade, straight, kind, sees, split, path)
 
-    def add(rows, w, dd, counters, within, is_straight, ray_kind, ray_sees=True, ray_split=None):
+    def add(rows, w, dd, counters, within, is_straight, ray_kind, tag, ray_sees=True, ray_split=None):
         # The ray starts on its own line, just off the surface: at offset /
         # |cos| along its direction (at least offset off the plane up to
         # ~87 degrees from the normal), so its hits are those of the exact
@@ -456,8 +464,10 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
         if rows.size:
             cos = np.abs((dd * ng[rows]).sum(1))
             o = x[rows] + dd * (offset / np.maximum(cos, 0.05))[:, None]
+            child = _mix(path[rows], tag)
             out.append((rows, w, o, dd, counters, within, is_straight, ray_kind,
-                        np.broadcast_to(ray_sees, rows.shape), split[rows] if ray_split is None else ray_split))
+                        np.broadcast_to(ray_sees, rows.shape), split[rows] if ray_split is None else ray_split,
+                        child))
 
     # Mirror reflection.
     mw = coverage * surf.mirror
@@ -465,7 +475,8 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
     if rows.size:
         r = _reflect(d[rows], n[rows])
         add(rows, mw[rows], r, (g[rows] + 1, tr[rows], tp[rows], b[rows] + 1),
-            (g[rows] + 1 <= limits.glossy) & (b[rows] + 1 <= limits.max_bounces), False, AREA_GLOSSY)
+            (g[rows] + 1 <= limits.glossy) & (b[rows] + 1 <= limits.max_bounces), False, AREA_GLOSSY,
+            _PATH_MIRROR)
 
     # Dielectric: Fresnel reflection and refraction.
     tw = coverage * surf.transmission
@@ -482,7 +493,8 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
         rw = coverage * getattr(surf, "transmission_reflection", surf.transmission)
         add(rows, rw[rows] * f[:, None], _reflect(dd, nn),
             (g[rows] + 1, tr[rows], tp[rows], b[rows] + 1),
-            (g[rows] + 1 <= limits.glossy) & (b[rows] + 1 <= limits.max_bounces), False, AREA_GLOSSY)
+            (g[rows] + 1 <= limits.glossy) & (b[rows] + 1 <= limits.max_bounces), False, AREA_GLOSSY,
+            _PATH_REFLECT)
         # Refraction (Snell): t = d / eta + (cos_i / eta - cos_t) n.
         sin2_t = (1 - cos_i ** 2) / eta ** 2
         ok = sin2_t < 1
@@ -495,7 +507,7 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
             add(rk, tw[rk] * (1 - f[k])[:, None], t,
                 (g[rk], tr[rk] + 1, tp[rk], b[rk] + 1),
                 (tr[rk] + 1 <= limits.transmission) & (b[rk] + 1 <= limits.max_bounces), False,
-                AREA_TRANSMISSION)
+                AREA_TRANSMISSION, _PATH_REFRACT)
 
     # Glossy rays from GGX lobes rougher than a mirror (the module docstring).
     lobe = points.ggx_lobe
@@ -503,9 +515,10 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
         within = alive & (g + 1 <= limits.glossy) & (b + 1 <= limits.max_bounces)
         rows = np.flatnonzero(lobe & (alive if glossy_gathers else within) & (coverage.max(1) > 0))
         if rows.size:
-            r, w, dd = _glossy_rays(rows, split, d, n, ng, points.ggx, coverage, int(limits.glossy_samples), rng)
+            r, j, w, dd = _glossy_rays(rows, split, path, d, n, ng, points.ggx, coverage,
+                                       int(limits.glossy_samples))
             add(r, w, dd, (g[r] + 1, tr[r], tp[r], b[r] + 1), within[r], False, AREA_GLOSSY,
-                ray_sees=False, ray_split=np.ones(r.size, bool))
+                _PATH_GLOSSY + j.astype(np.uint64), ray_sees=False, ray_split=np.ones(r.size, bool))
 
     # Straight on through the uncovered part (1 - alpha).
     pw = beta * (1.0 - surf.alpha.astype(np.float64))[:, None]
@@ -513,7 +526,7 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
     if rows.size:
         add(rows, pw[rows], d[rows],
             (g[rows], tr[rows], tp[rows] + 1, b[rows]), alive[rows], straight[hit][rows], 0,
-            ray_sees=sees[rows])
+            _PATH_STRAIGHT, ray_sees=sees[rows])
 
     if not out:
         return None
@@ -527,9 +540,10 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
     ray_kind = np.concatenate([np.full(o[0].shape, o[7], np.int32) for o in out])   # 0: the parent's
     ray_sees = np.concatenate([o[8] for o in out])
     ray_split = np.concatenate([o[9] for o in out])
+    ray_path = np.concatenate([o[10] for o in out])
     # A ray beyond its limits gathers emission and background only, and ends
     # at its next surface (through transparent ones, up to their limit).
-    return rows, w, org, dirs, counters, within, is_straight, ray_kind, ray_sees, ray_split
+    return rows, w, org, dirs, counters, within, is_straight, ray_kind, ray_sees, ray_split, ray_path
 
 
 @dataclasses.dataclass
@@ -555,37 +569,66 @@ def _glossy_gather(scene) -> GlossyGather:
                         background=bool(world.max() > 0) and not bool(getattr(scene, "world_as_lights", 0)))
 
 
-def _stratified(n_rows: int, k: int, rng) -> tuple:
-    """(u1, u2) (n_rows * k,) float64 in [0, 1): for each row, k samples
-    stratified in both dimensions (N-rooks: u = (pi(j) + xi) / k, pi a
-    random permutation of the strata per row and dimension)."""
-    perm1 = np.argsort(rng.random((n_rows, k)), axis=1)
-    perm2 = np.argsort(rng.random((n_rows, k)), axis=1)
-    u1 = (perm1 + rng.random((n_rows, k))) / k
-    u2 = (perm2 + rng.random((n_rows, k))) / k
-    return u1.reshape(-1), u2.reshape(-1)
+# Branch tags of the path ids (_mix): a child's id is _mix(parent, tag).
+_PATH_CAMERA, _PATH_MIRROR, _PATH_REFLECT, _PATH_REFRACT, _PATH_STRAIGHT = (np.uint64(t) for t in range(1, 6))
+_PATH_GLOSSY = np.uint64(16)    # + j, the j-th glossy ray of a point
 
 
-def _glossy_rays(rows, split, d, n, ng, ggx, coverage, n_samples, rng):
+def _mix(a, b) -> np.ndarray:
+    """uint64 hash of a and b (uint64 arrays or scalars, broadcast):
+    splitmix64's finaliser (Steele, Lea & Flood 2014) of a ^ (b x 0x9E3779B97F4A7C15).
+
+        z += 0x9E3779B97F4A7C15; z = (z ^ z >> 30) 0xBF58476D1CE4E5B9;
+        z = (z ^ z >> 27) 0x94D049BB133111EB; z ^= z >> 31"""
+    with np.errstate(over="ignore"):
+        z = np.asarray(a, np.uint64) ^ (np.asarray(b, np.uint64) * np.uint64(0x9E3779B97F4A7C15))
+        z = z + np.uint64(0x9E3779B97F4A7C15)
+        z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+        z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+        return z ^ (z >> np.uint64(31))
+
+
+def _uniform(ids, dim: int) -> np.ndarray:
+    """float64 in [0, 1) of the path ids (any shape) for dimension dim: the
+    top 53 bits of _mix(ids, dim) x 2^-53."""
+    return (_mix(ids, np.uint64(dim)) >> np.uint64(11)).astype(np.float64) * (1.0 / (1 << 53))
+
+
+def _stratified(parents: np.ndarray, k: int) -> tuple:
+    """(u1, u2) (P * k,) float64 in [0, 1) for k samples of each of the P
+    path ids ``parents``, stratified in both dimensions (N-rooks: u =
+    (pi(j) + xi) / k, pi a random permutation of the strata per parent and
+    dimension), and the samples' ids (P * k,) uint64."""
+    ids = _mix(parents[:, None], _PATH_GLOSSY + np.arange(k, dtype=np.uint64)[None, :])    # (P, k)
+    perm1 = np.argsort(_uniform(ids, 1), axis=1)
+    perm2 = np.argsort(_uniform(ids, 2), axis=1)
+    u1 = (perm1 + _uniform(ids, 3)) / k
+    u2 = (perm2 + _uniform(ids, 4)) / k
+    return u1.reshape(-1), u2.reshape(-1), ids.reshape(-1)
+
+
+def _glossy_rays(rows, split, path, d, n, ng, ggx, coverage, n_samples):
     """Glossy rays of the hits ``rows`` (their GGX lobes): N = n_samples
     each where the path has not split yet (split (H,) bool), else one.
     d, n, ng (H,3) float64 the incoming directions, faced shading and
     geometric normals; ggx (H,14) the lobes (shading.ShadingPoints.ggx);
-    coverage (H,3) beta alpha. Returns (rows (R,) of the rays' hits, their
-    weights (R,3) coverage F G2 / G1(wo) / N, directions (R,3)); rays whose
+    coverage (H,3) beta alpha; path (H,) uint64 the path ids (the random
+    numbers). Returns (rows (R,) of the rays' hits, j (R,) each ray's index
+    among its point's, their weights (R,3) coverage F G2 / G1(wo) / N, directions (R,3)); rays whose
     direction is below the shading or the geometric normal are dropped, the
     single rays of later bounces go through the Russian roulette
     (GLOSSY_ROULETTE)."""
     from .microfacet import fresnel, reflection_weight, sample_vndf
     from .shading import GGX_MIN_COS_O, orthonormal_basis
-    out_rows, out_w, out_d = [], [], []
+    out_rows, out_j, out_w, out_d = [], [], [], []
     for later in (False, True):   # a path's first glossy bounce (N rays), the later ones (one)
         base = rows[split[rows] == later]
         k = 1 if later else n_samples
         if base.size == 0:
             continue
-        u1, u2 = _stratified(base.size, k, rng)
+        u1, u2, ids = _stratified(path[base], k)
         r = np.repeat(base, k)
+        j = np.tile(np.arange(k), base.size)
         wo = -d[r]
         nn = n[r]
         t, bt = orthonormal_basis(nn)
@@ -604,10 +647,11 @@ def _glossy_rays(rows, split, d, n, ng, ggx, coverage, n_samples, rng):
         ok = (cos_o >= GGX_MIN_COS_O) & (cos_i > 0) & ((wi * ng[r]).sum(1) > 0) & (w.max(1) > 0)
         if later:   # (Russian roulette, GLOSSY_ROULETTE)
             p = np.minimum(1.0, w.max(1) / GLOSSY_ROULETTE)
-            ok &= rng.random(r.size) < p
+            ok &= _uniform(ids, 5) < p
             w /= np.maximum(p, 1e-12)[:, None]
         w *= coverage[r] / k                                       # beta alpha F G2 / G1 / N
         out_rows.append(r[ok])
+        out_j.append(j[ok])
         out_w.append(w[ok])
         out_d.append(wi[ok] / np.linalg.norm(wi[ok], axis=1, keepdims=True))
-    return np.concatenate(out_rows), np.concatenate(out_w), np.concatenate(out_d)
+    return np.concatenate(out_rows), np.concatenate(out_j), np.concatenate(out_w), np.concatenate(out_d)

@@ -157,6 +157,9 @@ def render_with_lightcuts(scene, spp=1):
     to be without error."""
     scene.render.engine = "LIGHTCUTS"
     scene.lightcuts.spp = spp
+    # the references' Light Paths (tools/bench/cycles_reference.cycles_settings:
+    # direct light, no glossy bounce): the engine reads scene.cycles
+    scene.cycles.glossy_bounces = 0
     record = render_lightcuts(scene)
     assert record["error"] is None, record["reports"]
     return record

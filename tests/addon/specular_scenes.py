@@ -32,6 +32,9 @@ Kinds:
 - ``sun_mirror``: a mirror lying on the floor before the boxes reflecting
   a sun of angle 8 deg (its disk seen by glossy rays, as Cycles' defaults),
   no back wall.
+- ``glossy_floor``: the floor a Glossy BSDF of roughness 0.3 (GGX) reflecting
+  a lit coloured (red) back wall and the boxes: its glossy bounce (glossy
+  indirect light, specular.py's glossy rays) is most of the floor's light.
 """
 
 from __future__ import annotations
@@ -46,7 +49,7 @@ import matched_scenes as ms
 from tools.bench.cycles_reference import cycles_settings as _cycles_settings
 
 KINDS = ("glass_sphere", "glass_pane", "mirror", "metal", "leaf", "screen", "glossy_sky", "leaf_texture",
-         "sphere_mirror", "glossy_env", "sun_mirror")
+         "sphere_mirror", "glossy_env", "sun_mirror", "glossy_floor")
 WIDTH, HEIGHT = 80, 60
 BOUNCES = dict(max_bounces=8, glossy_bounces=4, transmission_bounces=8, transparent_max_bounces=8)
 
@@ -163,10 +166,10 @@ def _quad(scene, name, corners, material):
     return ms._mesh_object(scene, name, corners, [(0, 1, 2, 3)], material)
 
 
-def _surroundings(scene, wall_y=2.0):
+def _surroundings(scene, wall_y=2.0, wall_colour=(0.7, 0.65, 0.55)):
     """The back wall and a point light and an area light (invisible to the
     camera, seen in reflections, as Cycles' defaults)."""
-    wall = ms._diffuse_material("Wall", (0.7, 0.65, 0.55))
+    wall = ms._diffuse_material("Wall", wall_colour)
     _quad(scene, "Wall", [(-5, wall_y, 0), (5, wall_y, 0), (5, wall_y, 4), (-5, wall_y, 4)], wall)
     ms._light(scene, "Key", "POINT", (-1.5, -2.0, 3.0), 250.0, colour=(1.0, 0.95, 0.9), shadow_soft_size=0.0)
     ms._light(scene, "Panel", "AREA", (1.2, -1.0, 2.6), 150.0, target=(0.0, 1.0, 0.5), shape="RECTANGLE",
@@ -193,7 +196,11 @@ def build_scene(kind: str):
         raise ValueError(f"kind: expected one of {KINDS}, got {kind!r}")
     scene = ms._base_scene()
     scene.render.resolution_x, scene.render.resolution_y = WIDTH, HEIGHT
-    if kind not in ("glossy_sky", "glossy_env", "sun_mirror"):
+    if kind == "glossy_floor":
+        _surroundings(scene, wall_colour=(0.8, 0.25, 0.15))
+        floor = _material("GlossyFloor", "ShaderNodeBsdfGlossy", Color=(0.8, 0.8, 0.8), Roughness=0.3)
+        bpy.data.objects["Floor"].data.materials[0] = floor
+    elif kind not in ("glossy_sky", "glossy_env", "sun_mirror"):
         _surroundings(scene)
     if kind == "glass_sphere":
         glass = _material("Glass", "ShaderNodeBsdfGlass", Color=(1.0, 1.0, 1.0), Roughness=0.0, IOR=1.45)

@@ -55,6 +55,9 @@ BUDGETS = {"glossy_env": 1024}
 # Lightcuts error threshold per kind (the engine's default 0.02): the uniform
 # sky as in test_cycles_match (at 0.02 the floor came out 2-3% bright).
 ERROR = {"glossy_sky": 0.01, "glossy_env": 0.01}
+# Glossy Samples per kind (the engine's default otherwise): the glossy floor's
+# light is its glossy bounce, whose noise at spp 1 the samples average.
+GLOSSY_SAMPLES = {"glossy_floor": 32}
 
 
 def _reference(kind):
@@ -84,6 +87,8 @@ def render_lightcuts(kind, tmp_path, addon):
     props.light_budget = BUDGETS.get(kind, BUDGET)
     props.seed = 0
     props.error = ERROR.get(kind, 0.02)
+    if kind in GLOSSY_SAMPLES:
+        props.glossy_samples = GLOSSY_SAMPLES[kind]
     scene.render.image_settings.file_format = "OPEN_EXR"
     scene.render.image_settings.color_depth = "32"
     scene.view_settings.view_transform = "Standard"

@@ -49,6 +49,9 @@ def reference(kind):
 def render_lightcuts(kind, tmp_path, error=0.002):
     scene = texture_scenes.build_scene(kind)
     scene.render.engine = "LIGHTCUTS"
+    # the references' Light Paths (texture_scenes.cycles_settings: direct
+    # light, no glossy bounce): the engine reads scene.cycles
+    scene.cycles.glossy_bounces = 0
     props = scene.lightcuts
     props.spp = 1
     props.light_budget = 4096

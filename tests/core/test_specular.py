@@ -544,3 +544,22 @@ def test_glossy_rays_count_glossy_bounces():
     assert one.stats.secondary_points > 500
     with pytest.raises(ValueError, match="glossy_samples"):
         RenderSettings(glossy_samples=-1).validate()
+
+
+def test_glossy_rays_of_a_region_are_the_frames():
+    """The glossy rays' random numbers follow the pixel and sample (path
+    ids), not the order of the render: a region's pixels equal the full
+    frame's; another seed gives other rays."""
+    scene = _glossy_room()
+    settings = RenderSettings(processes=False, threads=1, glossy_samples=4, block_cuts=False)
+    renderer = Renderer(scene, threads=1)
+    try:
+        full = renderer.render(settings)
+        ys, xs = np.mgrid[20:30, 5:25]
+        pixels = np.stack([xs.ravel(), ys.ravel()], 1)
+        part = renderer.render(settings, pixels=pixels[::-1].copy())
+        other = renderer.render(dataclasses.replace(settings, seed=3))
+    finally:
+        renderer.close()
+    np.testing.assert_array_equal(part.radiance[20:30, 5:25], full.radiance[20:30, 5:25])
+    assert not np.array_equal(other.radiance, full.radiance)
