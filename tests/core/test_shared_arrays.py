@@ -120,3 +120,18 @@ def test_workers_on_shared_arrays_give_the_image_of_threads(scene, mode, tmp_pat
     assert procs.stats.workers == "2 processes" and not procs.warnings
     _assert_same(procs, threads)
     assert procs.stats.shadow_rays == threads.stats.shadow_rays
+
+
+def test_a_textured_scene_on_shared_arrays_gives_the_image_of_threads(monkeypatch):
+    """Node programs, image textures (their pixels read-only views in the
+    workers; mip levels built there on first need) and corner attributes:
+    the image of threads."""
+    from test_shader_nodes import _plane_scene, _ridges, _textured_program, checker
+    from lightcuts_core.textures import ImageTexture
+    scene = _plane_scene(_textured_program(True), [ImageTexture("c", checker(8)), ImageTexture("n", _ridges())])
+    monkeypatch.setattr(shared_arrays, "SHARED_MIN_BYTES", 1)
+    kw = dict(tile_size=8, threads=2, visibility_grid=False)
+    procs = Renderer(scene, threads=2).render(RenderSettings(processes=True, **kw))
+    threads = Renderer(scene, threads=2).render(RenderSettings(processes=False, **kw))
+    assert procs.stats.workers == "2 processes" and not procs.warnings
+    _assert_same(procs, threads)
