@@ -264,8 +264,11 @@ def export_step(depsgraph, main, camera_object=None, camera_moves=True):
     if len(parts.materials.infos) != n_materials or meshes.tri_vertices.shape[0] == 0:
         return None, warnings
     fields = dict(tri_vertices=meshes.tri_vertices, tri_normals=meshes.tri_normals,
-                  tri_material=meshes.tri_material, tri_object=meshes.tri_object, object_names=meshes.object_names,
-                  object_pass_index=meshes.object_pass_index, corner_attributes=meshes.attributes)
+                  tri_material=_same(meshes.tri_material, base.tri_material),
+                  tri_object=_same(meshes.tri_object, base.tri_object),
+                  object_names=meshes.object_names if meshes.object_names != base.object_names else base.object_names,
+                  object_pass_index=_same(meshes.object_pass_index, base.object_pass_index),
+                  corner_attributes=_shared_attributes(meshes.attributes, base.corner_attributes))
     if camera_moves:
         camera_fields, camera_warnings = export_camera(depsgraph.scene, base.width, base.height, camera_object)
         fields.update(camera_fields)
@@ -285,6 +288,22 @@ def export_step(depsgraph, main, camera_object=None, camera_moves=True):
 
 class ExportCancelled(Exception):
     """Esc pressed while the shutter times were exported (the frame is restored)."""
+
+
+def _same(array, base):
+    """base when array holds the same values (one copy in memory for all
+    the shutter times), else array."""
+    if array is None or base is None:
+        return array
+    return base if array.shape == base.shape and np.array_equal(array, base) else array
+
+
+def _shared_attributes(attributes, base):
+    """The per-corner attributes, each the main export's own array when it
+    holds the same values (UVs and colours do not move)."""
+    if not attributes or not base:
+        return attributes
+    return {key: _same(values, base.get(key)) for key, values in attributes.items()}
 
 
 def export_motion(depsgraph, props, frame_set, export, camera_object=None, steps: int | None = None,

@@ -156,6 +156,7 @@ def test_emissive_mesh_lights_move_and_the_rest_is_shared(addon):
     xs = []
     for step in steps:
         assert step.mat_diffuse is main.mat_diffuse and step.mat_names is main.mat_names
+        assert step.tri_material is main.tri_material and step.tri_object is main.tri_object   # (one copy)
         assert step.n_oriented == main.n_oriented
         np.testing.assert_array_equal(step.oriented_position[:lamps], main.oriented_position[:lamps])
         # the emitters lie on the box where it is at this time
