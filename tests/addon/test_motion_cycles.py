@@ -221,3 +221,23 @@ def test_esc_while_the_shutter_times_export_stops_and_restores_the_frame(addon, 
     monkeypatch.undo()
     record = render_with_lightcuts(scene)
     assert not record["cancelled"] and record["stats"].motion_steps == 8
+
+
+def test_the_shutter_curve_shapes_the_times(addon):
+    """Blender's Shutter Curve as the time density (Cycles' inverted CDF):
+    a ramp 0 -> 1 over the shutter puts tau_k at sqrt((k + 1/2) / K)."""
+    from lightcuts_addon.export.motion import shutter_curve, shutter_offsets
+    scene = motion_scenes.build_motion_scene("object")    # START, 0.8 frames
+    assert shutter_curve(scene.render) is None             # (Blender's default: flat)
+    np.testing.assert_allclose(shutter_offsets(scene, 4)[0], (np.arange(4) + 0.5) / 4 * 0.8)
+    mapping = scene.render.motion_blur_shutter_curve
+    points = mapping.curves[0].points
+    while len(points) > 2:
+        points.remove(points[1])
+    points[0].location = (0.0, 0.0)
+    points[1].location = (1.0, 1.0)
+    points[0].handle_type = points[1].handle_type = "VECTOR"
+    mapping.update()
+    offsets, delta = shutter_offsets(scene, 8)
+    assert delta == pytest.approx(0.4)
+    np.testing.assert_allclose(offsets, np.sqrt((np.arange(8) + 0.5) / 8) * 0.8, atol=2e-3)
