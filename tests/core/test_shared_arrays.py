@@ -105,8 +105,14 @@ def test_workers_view_the_set_up_in_shared_memory_not_copies(scene, monkeypatch)
         if os.path.exists("/proc/self/smaps_rollup"):   # (the worker's own figures, its BVH built)
             assert memory["rss"] >= memory["pss"] > 0 and memory["private"] > 0
     # the workers dropped the set-up and unmapped the blocks: none is left
+    # (an idle worker holds no scene)
     if os.path.isdir("/dev/shm"):
         assert not any(n.startswith(f"lc{os.getpid():x}_") for n in os.listdir("/dev/shm"))
+        monkeypatch.setattr(workers, "SHARE_MEMORY", False)
+        pool.probe(_setup(testscenes.tiny_scene()))   # (a round trip: the drops before it are done)
+        for w in pool.workers:
+            with open(f"/proc/{w.proc.pid}/maps") as f:
+                assert "/dev/shm/lc" not in f.read(), w.proc.pid
 
 
 @pytest.mark.parametrize("mode", sorted(MODES))
