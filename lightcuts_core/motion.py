@@ -86,7 +86,8 @@ def render_motion(motion: MotionScene, settings=None,
     """Render ``motion`` (MotionScene) with motion blur: each step as a
     still (render.Renderer, its own BVH and light forest; the settings the
     same but settings.motion_step = (k, K): its share of the pixel
-    samples), merged by merge_results. progress(fraction,
+    samples; the error floor's pre-pass, error_floor.py, runs at the first
+    time and its floor serves every time), merged by merge_results. progress(fraction,
     tile): tile is None while a step renders (the fraction covers every
     step); after each step a render.Tile over the region whose result is the
     merge of the steps done. Cancelled: the merge of the finished steps (the
@@ -117,6 +118,10 @@ def render_motion(motion: MotionScene, settings=None,
                 return res
             break
         results.append(res)
+        if (not k and settings.error_floor > 0 and settings.error_floor_luminance is None
+                and res.stats.error_floor_luminance > 0):
+            # one floor for the frame (error_floor.py): the first time's pre-pass serves every time
+            settings = dataclasses.replace(settings, error_floor_luminance=res.stats.error_floor_luminance)
         if progress is not None and k + 1 < n:
             merged = merge_results(results, motion.primary if motion.primary < len(results) else 0,
                                    motion.steps[0])

@@ -213,3 +213,18 @@ def test_a_region_renders_only_its_pixels_at_every_time():
     outside = np.ones(got.radiance.shape[:2], bool)
     outside[4:17, 5:21] = False
     assert not got.radiance[outside].any() and not got.cut_size[outside].any()
+
+
+def test_one_error_floor_serves_every_time(monkeypatch):
+    from lightcuts_core.render import Renderer
+    calls = []
+    real = Renderer.frame_error_floor
+
+    def counted(self, *args, **kwargs):
+        calls.append(1)
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(Renderer, "frame_error_floor", counted)
+    motion = _motion(3)
+    got = render_motion(motion, RenderSettings(processes=False, threads=1, error_floor=0.03))
+    assert len(calls) == 1 and got.stats.error_floor_luminance > 0
