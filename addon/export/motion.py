@@ -258,10 +258,10 @@ def export_step(depsgraph, main, camera_object=None, camera_moves=True):
     from .emission import export_emission
     from .mesh import export_meshes
     parts, base = main.parts, main.scene
-    n_materials = len(parts.materials.infos)
+    n_materials = len(base.mat_names)      # (the table may hold more: materials met at other times)
     meshes = export_meshes(depsgraph, parts.materials, parts.extra_attributes)
     warnings = list(meshes.warnings)
-    if len(parts.materials.infos) != n_materials or meshes.tri_vertices.shape[0] == 0:
+    if meshes.tri_vertices.shape[0] == 0 or int(meshes.tri_material.max()) >= n_materials:
         return None, warnings
     fields = dict(tri_vertices=meshes.tri_vertices, tri_normals=meshes.tri_normals,
                   tri_material=_same(meshes.tri_material, base.tri_material),
@@ -274,7 +274,7 @@ def export_step(depsgraph, main, camera_object=None, camera_moves=True):
         fields.update(camera_fields)
         warnings += camera_warnings
     emitters, emission_warnings = export_emission(meshes.tri_vertices, meshes.tri_material,
-                                                  parts.materials.emission(), base.mat_names,
+                                                  parts.materials.emission()[:n_materials], base.mat_names,
                                                   parts.emission_budget, parts.seed)
     warnings += emission_warnings
     lamps = base.oriented_position.shape[0] - int(main.stats.get("emitters", 0))

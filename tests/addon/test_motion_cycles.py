@@ -241,3 +241,25 @@ def test_the_shutter_curve_shapes_the_times(addon):
     offsets, delta = shutter_offsets(scene, 8)
     assert delta == pytest.approx(0.4)
     np.testing.assert_allclose(offsets, np.sqrt((np.arange(8) + 0.5) / 8) * 0.8, atol=2e-3)
+
+
+def test_an_object_hidden_at_the_centre_appears_in_its_times(addon):
+    """BoxA rendered until frame 2 only (hide_render keyed at 2): hidden at
+    the shutter's centre (frame 2, CENTER), it is in the times before; its
+    material is not in the main export, so those times are exported in
+    full (export_step cannot)."""
+    scene = motion_scenes.build_motion_scene("camera")
+    box = bpy.data.objects["BoxA"]
+    box.hide_render = False
+    box.keyframe_insert("hide_render", frame=1)
+    box.hide_render = True
+    box.keyframe_insert("hide_render", frame=2)
+    scene.frame_set(motion_scenes.FRAME)
+    scene.lightcuts.motion_steps = 4
+    record = render_with_lightcuts(scene)
+    assert record["error"] is None and record["stats"].motion_steps == 4
+    main, steps = record["scene"], record["motion"].steps
+    assert "BoxA" not in main.object_names
+    present = ["BoxA" in s.object_names for s in steps]
+    assert present == [True, True, False, False], present
+    assert record["motion_full_exports"] == 2
