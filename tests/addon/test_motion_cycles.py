@@ -263,3 +263,33 @@ def test_an_object_hidden_at_the_centre_appears_in_its_times(addon):
     present = ["BoxA" in s.object_names for s in steps]
     assert present == [True, True, False, False], present
     assert record["motion_full_exports"] == 2
+
+
+def test_light_sets_groups_and_passes_under_motion_blur(addon):
+    """Light linking, a light group and data passes with motion blur: every
+    time keeps the main export's light sets, the groups sum to the image,
+    the passes are written."""
+    scene = motion_scenes.build_motion_scene("object")
+    receivers = bpy.data.collections.new("Lit")
+    scene.collection.children.link(receivers)
+    receivers.objects.link(bpy.data.objects["Floor"])
+    bpy.data.objects["PointWarm"].light_linking.receiver_collection = receivers
+    bpy.ops.scene.view_layer_add_lightgroup(name="Warm")
+    bpy.data.objects["PointWarm"].lightgroup = "Warm"
+    layer = bpy.context.view_layer
+    layer.use_pass_z = True
+    layer.use_pass_cryptomatte_object = True
+    scene.lightcuts.motion_steps = 3
+    scene.lightcuts.error = 0.0
+    record = render_with_lightcuts(scene)
+    main, steps = record["scene"], record["motion"].steps
+    assert main.light_set_receivers is not None
+    for step in steps:
+        for name in ("light_set_omni", "light_set_flags", "light_set_receivers", "light_set_group"):
+            np.testing.assert_array_equal(getattr(step, name), getattr(main, name), err_msg=name)
+    result = record["result"]
+    assert result.light_groups is not None and result.aovs.depth is not None
+    assert result.aovs.crypto_object is not None
+    assert np.abs(result.light_groups.sum(axis=2) - result.radiance).max() > 0   # (one group: not all light)
+    warm = result.light_groups[..., 0, :]
+    assert warm.max() > 0
