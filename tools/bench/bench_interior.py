@@ -2,6 +2,7 @@
 
     .venv/bin/python tools/bench/bench_interior.py [--sizes 320x240,640x480]
         [--ref-samples 1024] [--sweep 16,64,256] [--cache DIR] [--threads 2]
+        [--glossy-samples 0,4]
 
 blend_scenes/interior.blend (blend_scenes/make_interior.py: a wood floor
 with a normal map, a bump-mapped tiled wall, a glass door, a mirror, an
@@ -19,6 +20,11 @@ bounces, in both renderers: tests/addon/specular_scenes.cycles_settings_specular
    visibility grid, worker processes; the time is the whole
    bpy.ops.render.render: bake, export, workers' start);
 3. Cycles at each --sweep count (another seed), timed the same way.
+
+--glossy-samples: Lightcuts once per value of its Glossy Samples (the glossy
+bounce; 0: the rough glossy lobes lit by the lights alone); default: the
+engine's. Each run also prints the floor's (the bottom quarter's) mean
+luminance beside the reference's.
 
 Errors on luminance (Rec. 709) against the reference: the mean relative
 error over the pixels brighter than 1% of the reference's mean (the
@@ -99,10 +105,13 @@ def render_cycles(width, height, samples, seed, threads, path):
     return read_rgb(path), time.perf_counter() - t0, time.process_time() - c0
 
 
-def render_lightcuts(width, height, path):
-    """(RGB, wall seconds, CPU seconds incl. workers, stats) through the engine at its defaults."""
+def render_lightcuts(width, height, path, glossy_samples=None):
+    """(RGB, wall seconds, CPU seconds incl. workers, stats) through the engine at its defaults
+    (glossy_samples: its Glossy Samples instead)."""
     scene, _ = load(width, height)
     scene.render.engine = "LIGHTCUTS"
+    if glossy_samples is not None:
+        scene.lightcuts.glossy_samples = glossy_samples
     scene.render.filepath = path
     engine = importlib.import_module("lightcuts_addon.engine")
     engine.LAST_RENDER = {}
@@ -178,11 +187,20 @@ def run_size(width, height, args):
           f"{ref_seconds:.1f} s, its own mean relative error {100 * e_ref:.2f}%, relative RMSE "
           f"{100 * r_ref:.2f}%", flush=True)
     out = os.path.join(args.cache, f"interior_{width}x{height}")
-    img, wall, cpu, stats = render_lightcuts(width, height, out + "_lightcuts.exr")
+    for glossy in args.glossy_samples:
+        img, wall, cpu, lc_mean_c = run_lightcuts(width, height, out, glossy, ref, e_ref, r_ref)
+    run_sweep(width, height, args, out, ref, e_ref, r_ref, wall, cpu, lc_mean_c)
+
+
+def run_lightcuts(width, height, out, glossy, ref, e_ref, r_ref):
+    """Lightcuts at its defaults (Glossy Samples ``glossy``, None: the
+    engine's); prints its figures; (image, wall, CPU, corrected mean error)."""
+    img, wall, cpu, stats = render_lightcuts(width, height, out + "_lightcuts.exr", glossy)
     lc_mean, lc_rmse = errors(img, ref)
     lc_mean_c, lc_rmse_c = corrected(lc_mean, e_ref), corrected(lc_rmse, r_ref)
     y, yr = img @ LUMINANCE, ref @ LUMINANCE
-    print(f"Lightcuts (defaults): {wall:.1f} s wall, {cpu:.1f} s CPU; {stats['lights']} lights, cut mean "
+    label = "defaults" if glossy is None else f"Glossy Samples {glossy}"
+    print(f"Lightcuts ({label}): {wall:.1f} s wall, {cpu:.1f} s CPU; {stats['lights']} lights, cut mean "
           f"{stats['cut_mean']:.1f}, secondary points {stats.get('secondary_points')}; mean relative error "
           f"{100 * lc_mean:.2f}% (corr. {100 * lc_mean_c:.2f}%), relative RMSE {100 * lc_rmse:.2f}% "
           f"(corr. {100 * lc_rmse_c:.2f}%), luminance ratio {y.mean() / yr.mean():.4f}; phases: "
@@ -192,6 +210,11 @@ def run_size(width, height, args):
     q = img.shape[0] - img.shape[0] // 4
     print(f"Floor (bottom quarter) mean luminance: Lightcuts {y[q:].mean():.4f}, Cycles reference "
           f"{yr[q:].mean():.4f} (ratio {y[q:].mean() / yr[q:].mean():.4f})", flush=True)
+    return img, wall, cpu, lc_mean_c
+
+
+def run_sweep(width, height, args, out, ref, e_ref, r_ref, wall, cpu, lc_mean_c):
+    """Cycles at each sweep count and its time to Lightcuts' error (the last run's)."""
     rows = []
     for n in args.sweep:
         cimg, cwall, ccpu = render_cycles(width, height, n, 7, args.threads, out + f"_cycles_{n}.exr")
@@ -219,7 +242,10 @@ def main(argv=None):
     ap.add_argument("--sweep", default="16,64,256")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--cache", default=os.path.join("/tmp", "lightcuts_bench_interior"))
+    ap.add_argument("--glossy-samples", default="", help="Lightcuts' Glossy Samples, one run per value "
+                                                         "(comma-separated; default: the engine's)")
     args = ap.parse_args(argv)
+    args.glossy_samples = [int(s) for s in args.glossy_samples.split(",") if s] or [None]
     args.sweep = [int(s) for s in args.sweep.split(",") if s]
     import lightcuts_addon
     try:
