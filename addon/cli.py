@@ -226,19 +226,18 @@ def _temp_name(path: str) -> str:
 def _save_png(scene, result, path: str) -> None:
     """The core's Combined pass -> PNG with the scene's view transform."""
     import bpy
-    import numpy as np
+
+    from .passes import enabled_passes, pass_pixels
 
     h, w = result.radiance.shape[:2]
-    rgba = np.empty((h, w, 4), np.float32)
-    rgba[..., :3] = result.radiance
     # Opaque unless the film is transparent (as Blender's own PNG output),
-    # but for holdouts (transparent either way, as Cycles).
-    holdout = getattr(result, "holdout", None)
-    opaque = 1.0 if holdout is None else 1.0 - holdout
-    rgba[..., 3] = result.alpha if scene.render.film_transparent else opaque
+    # but for holdouts (transparent either way, as Cycles); shadow catchers
+    # as the engine's Combined (lightcuts_core.shadow_catcher)
+    pixels = pass_pixels(result, "Combined", passes=enabled_passes(bpy.context.view_layer),
+                         opaque=not scene.render.film_transparent)
     image = bpy.data.images.new("Lightcuts PNG", w, h, alpha=True, float_buffer=True)
     try:
-        image.pixels.foreach_set(np.ascontiguousarray(rgba[::-1]).ravel())
+        image.pixels.foreach_set(pixels)
         s = scene.render.image_settings
         if hasattr(s, "media_type"):  # (Blender 5.0+)
             s.media_type = 'IMAGE'

@@ -29,6 +29,8 @@ class PassDef:
     first_channel: int = 0  # where its channels start in the field's last axis
 
 
+SHADOW_CATCHER_PASS = "Shadow Catcher"
+
 EXTRA_PASSES = (
     PassDef("Cut Size", "use_pass_cut_size", 1, "X", 'VALUE', "cut_size",
             "Light-tree nodes in the lightcuts of each pixel, summed over all its shading points "
@@ -69,6 +71,12 @@ EXTRA_PASSES = (
             "Shading normal in camera space (the Denoise node's Normal)", True, "denoising_normal"),
     PassDef("Denoising Albedo", "cycles.denoising_store_passes", 3, "RGB", 'COLOR', "aovs.albedo",
             "Surface albedo (the Denoise node's Albedo)", True, "albedo"),
+    # Cycles' Shadow Catcher pass (lightcuts_core.shadow_catcher): with it on,
+    # Combined is the matte (the catchers transparent) and the pass the
+    # factor the catchers' shadows multiply the backdrop by
+    PassDef(SHADOW_CATCHER_PASS, "cycles.use_pass_shadow_catcher", 3, "RGB", 'COLOR', "shadow_catcher",
+            "The shadow catchers' light with the objects' shadows over their light without them "
+            "(1 where no catcher is seen); multiply the backdrop by it", True),
 ) + tuple(
     # Cryptomatte (lightcuts_core.cryptomatte): 6 ranks, 2 (ID, coverage) pairs per layer
     PassDef(f"Crypto{kind}{layer:02d}", f"use_pass_cryptomatte_{kind.lower()}", 4, "rgba", 'COLOR',
@@ -144,6 +152,23 @@ def enabled_passes(view_layer) -> list[PassDef]:
     return out + light_group_passes(view_layer)
 
 
+def _combined_alpha(result, y0, y1, x0, x1, opaque: bool) -> np.ndarray:
+    """(h,w) Combined's alpha of a region: the coverage, or (opaque film) 1
+    but where holdouts leave the pixel transparent."""
+    shape = result.radiance[y0:y1, x0:x1].shape[:2]
+    alpha = getattr(result, "alpha", None)
+    holdout = getattr(result, "holdout", None)
+    if opaque:
+        return np.ones(shape, np.float32) if holdout is None else 1 - holdout[y0:y1, x0:x1]
+    return np.ones(shape, np.float32) if alpha is None else alpha[y0:y1, x0:x1]
+
+
+def _catcher_region(images, y0, y1, x0, x1):
+    """shadow_catcher.CatcherImages of a region."""
+    import dataclasses as _dc
+    return type(images)(**{f.name: getattr(images, f.name)[y0:y1, x0:x1] for f in _dc.fields(images)})
+
+
 def pass_pixels(result, name: str, y0: int = 0, y1: int | None = None,
                 x0: int = 0, x1: int | None = None, passes=(), opaque: bool = False) -> np.ndarray | None:
     """Pixels of one pass for a region of a core RenderResult, flipped to
@@ -151,19 +176,31 @@ def pass_pixels(result, name: str, y0: int = 0, y1: int | None = None,
     are in the core's top-down pixel coordinates. None for an unknown pass.
     opaque (the film is not transparent): Combined's alpha is Cycles', 1
     but where holdouts leave the pixel transparent (RenderResult.holdout)."""
+    caught = getattr(result, "shadow_catcher", None)
     if name == "Combined":
         rgb = result.radiance[y0:y1, x0:x1]
-        alpha = getattr(result, "alpha", None)
-        holdout = getattr(result, "holdout", None)
-        if opaque:
-            alpha = np.ones(rgb.shape[:2], np.float32) if holdout is None else 1 - holdout[y0:y1, x0:x1]
-        elif alpha is None:
-            alpha = np.ones(rgb.shape[:2], np.float32)
-        else:
-            alpha = alpha[y0:y1, x0:x1]
+        alpha = _combined_alpha(result, y0, y1, x0, x1, opaque)
+        if caught is not None:
+            # Shadow catchers (lightcuts_core.shadow_catcher): the matte, the
+            # shadows as alpha unless the Shadow Catcher pass is on (Cycles)
+            from lightcuts_core import shadow_catcher
+            images = _catcher_region(caught, y0, y1, x0, x1)
+            if any(p.name == SHADOW_CATCHER_PASS for p in passes):
+                rgb, alpha = shadow_catcher.matte(rgb, alpha, images)
+            else:
+                out = shadow_catcher.approximate(rgb, alpha, images, opaque)
+                return np.ascontiguousarray(out[::-1]).ravel()
         out = np.empty(rgb.shape[:2] + (4,), np.float32)
         out[..., :3] = rgb
         out[..., 3] = alpha
+    elif name == SHADOW_CATCHER_PASS:
+        shape = result.radiance[y0:y1, x0:x1].shape
+        if caught is None:   # (no catcher seen: 1, as Cycles)
+            out = np.ones(shape, np.float32)
+        else:
+            from lightcuts_core.shadow_catcher import shadow_catcher_pass
+            out = shadow_catcher_pass(_catcher_region(caught, y0, y1, x0, x1),
+                                      _combined_alpha(result, y0, y1, x0, x1, opaque))
     else:
         pdef = next((p for p in tuple(passes) + EXTRA_PASSES if p.name == name), None)
         if pdef is None:

@@ -15,7 +15,7 @@ object and adds to no light group):
 | ``light_set_group`` | (S,) int32 | its light group, an index into ``light_group_names``; -1: none |
 | ``light_set_receivers`` | (S,O) bool | the objects its lights light (light linking) |
 | ``light_set_blockers`` | (S,O) bool | the objects that block its shadow rays (shadow linking) |
-| ``object_visibility`` | (O,) int32 | ``OBJECT_CAMERA``: camera rays see it; ``OBJECT_SHADOW``: it blocks shadow rays; ``OBJECT_HOLDOUT``: a holdout |
+| ``object_visibility`` | (O,) int32 | ``OBJECT_CAMERA``: camera rays see it; ``OBJECT_SHADOW``: it blocks shadow rays; ``OBJECT_HOLDOUT``: a holdout; ``OBJECT_CATCHER``: a shadow catcher (shadow_catcher.py) |
 | ``light_group_names`` | tuple of G str | the light groups (their passes: ``RenderResult.light_groups``) |
 | ``world_light_group`` | int | the group whose pass holds the world background the camera sees (-1: none) |
 
@@ -49,6 +49,12 @@ reference (reference.py) and both cut refinements follow them alike and
   leaves the pixel transparent: radiance 0 and alpha 0 for its share (the
   data passes see a miss there, as Cycles'); any other ray meeting it ends
   black; it still casts shadows.
+- **Shadow catcher** (Cycles' Object > Visibility > Shadow Catcher): a
+  camera ray (or its straight continuation) that meets a catcher object
+  marks its shading point (``CameraPaths.catcher``); the point is shaded
+  as usual (the Combined of Cycles' kernel) and once more with shadow rays
+  blocked by catcher objects only (``catcher_mask``); shadow_catcher.py
+  turns the two into Cycles' film values.
 - **Light groups**: a point's radiance is split by the group of each cut
   node (``LightForest.node_group``; ``CutResult.light_groups``,
   ``RenderResult.light_groups`` (H,W,G,3)): the passes add up to the
@@ -78,7 +84,7 @@ import numpy as np
 SET_SHADOW = 1
 SET_NO_DIFFUSE, SET_NO_GLOSSY = 2, 4
 SET_LOBES = SET_NO_DIFFUSE | SET_NO_GLOSSY
-OBJECT_CAMERA, OBJECT_SHADOW, OBJECT_HOLDOUT = 1, 2, 4
+OBJECT_CAMERA, OBJECT_SHADOW, OBJECT_HOLDOUT, OBJECT_CATCHER = 1, 2, 4, 8
 
 # Scene fields (name -> dtype) of the light sets, None when absent
 SET_ARRAYS = {"light_set_omni": np.int32, "light_set_oriented": np.int32, "light_set_directional": np.int32,
@@ -147,6 +153,7 @@ class LightSets:
                  or None when every set lights both lobes.
     camera_mask  (T,) bool triangles camera rays see, or None (all).
     holdout_mask (T,) bool triangles of holdout objects, or None (none).
+    catcher_mask (T,) bool triangles of shadow-catcher objects, or None (none).
     """
 
     set_of: dict
@@ -158,6 +165,7 @@ class LightSets:
     n_groups: int
     lobes: np.ndarray | None = None
     holdout_mask: np.ndarray | None = None
+    catcher_mask: np.ndarray | None = None
 
     @property
     def n_sets(self) -> int:
@@ -242,8 +250,11 @@ class LightSets:
         lobes = np.zeros(n_sets + 1, np.int32)
         lobes[:n_sets] = flags & SET_LOBES
         holdout = (vis & OBJECT_HOLDOUT) != 0
+        # (a holdout is no catcher: Cycles' kernel_shadow_catcher_is_path_split_bounce)
+        catcher = ((vis & OBJECT_CATCHER) != 0) & ~holdout
         return cls(set_of, receives, shadow_class, masks, group, camera_mask, len(scene.light_group_names),
-                   lobes if lobes.any() else None, holdout[tri_object] if holdout.any() else None)
+                   lobes if lobes.any() else None, holdout[tri_object] if holdout.any() else None,
+                   catcher[tri_object] if catcher.any() else None)
 
     # -- the per-point mask ------------------------------------------------
     def receiving(self, points, pt, sets) -> np.ndarray | None:
@@ -312,6 +323,8 @@ class SubsetTracer:
         self.index = np.flatnonzero(mask).astype(np.int32)
         self._tracer = Tracer(tracer.tri_vertices[self.index], threads=tracer.threads)
         self._parent = tracer
+        self.mask = mask
+        self.threads = tracer.threads
 
     def intersect(self, origin, direction, threads=None):
         hits = self._tracer.intersect(origin, direction, threads=threads)
@@ -335,6 +348,8 @@ _SUBSET_LOCK = threading.Lock()
 def subset_tracer(tracer, mask: np.ndarray) -> SubsetTracer:
     """The SubsetTracer of ``mask`` over ``tracer``'s triangles, built once
     per tracer and mask (cached on the tracer)."""
+    if isinstance(tracer, SubsetTracer):   # (a subset of a subset: both masks, on the whole scene's tracer)
+        mask, tracer = mask & tracer.mask, tracer._parent
     key = np.packbits(mask).tobytes()
     cache = getattr(tracer, "_subsets", None)
     if cache is not None and key in cache:

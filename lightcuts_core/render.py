@@ -80,6 +80,9 @@ class RenderResult:
     # (H,W) the pixel's share covered by holdouts (lightsets.OBJECT_HOLDOUT;
     # part of 1 - alpha: opaque output is 1 - holdout), None without holdouts
     holdout: np.ndarray | None = None
+    # shadow_catcher.CatcherImages of the shadow catchers (lightsets.OBJECT_CATCHER),
+    # None without them; the film's values: shadow_catcher.py
+    shadow_catcher: object = None
 
     @property
     def direct(self) -> np.ndarray:
@@ -143,6 +146,9 @@ class _Frame:
                               light_groups=np.zeros((h, w, n_groups, 3), np.float32) if n_groups else None)
         if paths.holdout is not None:
             result.holdout = np.zeros((h, w), np.float32)
+        if paths.catcher is not None:
+            from .shadow_catcher import CatcherImages
+            result.shadow_catcher = CatcherImages.empty(h, w)
         # Tiles: runs of equal tile id; the shading points of a tile are
         # those of its samples (point_sample is sorted, samples are in tile
         # order; the sample s is of pixel s // spp).
@@ -153,6 +159,17 @@ class _Frame:
 
         self.n_samples, self.result = n_samples, result
         self.sample_start, self.sample_end, self.hit_start, self.hit_end = sample_start, sample_end, hit_start, hit_end
+
+    def add_catcher_free(self, index: np.ndarray, free: np.ndarray) -> None:
+        """The shadow catchers' free light (shadow_catcher.shade_free) of the
+        shading points ``index`` (F,), free (F,3), summed per sample and
+        resolved into result.shadow_catcher.free (filter-weighted means)."""
+        n = self.n_samples
+        sums = np.stack([np.bincount(self.point_sample[index], weights=free[:, c], minlength=n)
+                         for c in range(3)], axis=1).reshape(-1, self.spp, 3)
+        wgt = self.weights.reshape(-1, self.spp)
+        pixel = (sums * wgt[..., None]).sum(1) / wgt.sum(1)[:, None]
+        self.result.shadow_catcher.free[self.ys, self.xs] = pixel
 
     def figures(self) -> dict:
         """The RenderStats fields of the samples: pixels, samples, cut_mean
@@ -246,6 +263,12 @@ class _Frame:
         alpha[yy, xx] = resolve(paths.alpha[s0:s1])
         if paths.holdout is not None:
             result.holdout[yy, xx] = resolve(paths.holdout[s0:s1])
+        if paths.catcher is not None:   # (shadow_catcher.py: the catcher points' share of the light)
+            caught = result.shadow_catcher
+            shadowed = np.asarray(res.radiance, np.float64) * paths.catcher[a:b, None]
+            caught.shadowed[yy, xx] = resolve(per_sample(shadowed))
+            caught.coverage[yy, xx] = resolve(paths.catcher_weight[s0:s1])
+            caught.background[yy, xx] = resolve(paths.catcher_background[s0:s1])
         cut_size[yy, xx] = t_cut.reshape(-1, spp).mean(1)
         shadow_rays[yy, xx] = t_rays.reshape(-1, spp).mean(1)
         with np.errstate(over="ignore"):  # (a bound beyond float32 is stored as inf)
@@ -300,6 +323,9 @@ def _merge_paths(parts: list, starts: list, keep_camera_points: bool = True):
         fields[name] = merged(name, shift=True)
     if parts[0].holdout is not None:
         fields["holdout"] = merged("holdout")
+    if parts[0].catcher is not None:   # (shadow catchers: shadow_catcher.py)
+        for name in ("catcher", "catcher_weight", "catcher_background"):
+            fields[name] = merged(name)
     return CameraPaths(rays=int(sum(p.rays for p in parts)), **fields)
 
 
@@ -795,6 +821,15 @@ class Renderer:
         if remaining and not cancelled:
             self._run_in_threads(remaining, shade, tile_done, should_stop)
 
+        if paths.catcher is not None and paths.catcher.any() and not cancelled:
+            # Shadow catchers: their points again, shadows of catchers only
+            from .lightsets import LightSets
+            from .shadow_catcher import shade_free
+            with timer("shading"):   # (the catchers' free pass)
+                caught = np.flatnonzero(paths.catcher)
+                free = shade_free(points.take(caught), sample_xy[caught], tile_setup, self.tracer,
+                                  LightSets.of(scene).catcher_mask, self.threads, cancel)
+                frame.add_catcher_free(caught, free)
         time_total = time.perf_counter() - t_start + self.times.total()
         result.cancelled = cancelled
         result.warnings.extend(getattr(visibility, "warnings", ()))  # (its cache: damaged, not saved)

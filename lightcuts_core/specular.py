@@ -154,6 +154,14 @@ class CameraPaths:
     # (S,) float64 weight of camera (and straight) rays that ended on a
     # holdout (lightsets.OBJECT_HOLDOUT; part of 1 - alpha), None: no holdouts
     holdout: np.ndarray | None = None
+    # Shadow catchers (lightsets.OBJECT_CATCHER; shadow_catcher.py), None
+    # without them: catcher (P,) bool the point is a camera (or straight)
+    # ray's hit on a catcher; catcher_weight (S,) float64 the weight of
+    # those rays (Cycles' matte transparency); catcher_background (S,3)
+    # float64 the world behind them (Cycles' Background pass there).
+    catcher: np.ndarray | None = None
+    catcher_weight: np.ndarray | None = None
+    catcher_background: np.ndarray | None = None
 
 
 def fresnel_dielectric(cos_i: np.ndarray, eta: np.ndarray) -> np.ndarray:
@@ -331,6 +339,10 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
         camera_tracer = subset_tracer(tracer, rules.camera_mask)
     holdout = None if rules is None else rules.holdout_mask   # (lightsets.OBJECT_HOLDOUT)
     held_weight = np.zeros(n_samples) if holdout is not None else None
+    catcher = None if rules is None else rules.catcher_mask   # (lightsets.OBJECT_CATCHER)
+    catcher_parts = []
+    catcher_weight = np.zeros(n_samples) if catcher is not None else None
+    catcher_background = np.zeros((n_samples, 3)) if catcher is not None else None
     while sample.size:
         hits = _intersect(tracer, camera_tracer, org, dirn, straight)
         if not camera:
@@ -393,6 +405,18 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
             point_parts.append(_scaled(points.take(sh), coverage[sh]))
             sample_parts.append(hs[sh])
             primary_parts.append(np.full(sh.size, camera))
+            if catcher is not None:
+                catcher_parts.append(straight[hit][sh] & catcher[hits.tri[hit][sh]])
+        if catcher is not None:
+            # Cycles' split at a camera (or straight) ray's catcher hit: its
+            # weight average(beta) is the matte's transparency, the world
+            # behind it the Background pass (shadow_catcher.py)
+            c = np.flatnonzero(straight[hit] & catcher[hits.tri[hit]])
+            if c.size:
+                np.add.at(catcher_weight, hs[c], hb[c].mean(1))
+                behind = (world if getattr(scene, "world_env_image", None) is None
+                          else background_radiance(scene, dirn[hit[c]]))
+                np.add.at(catcher_background, hs[c], hb[c] * behind)
         # Continued rays.
         entering = (tri_normal_geo[hits.tri[hit]] * dirn[hit]).sum(1) < 0
         nxt = _continue(hit, entering, points, surf, coverage, hb, dirn, limits, offset,
@@ -419,7 +443,10 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
     return CameraPaths(sample=psample[order], primary=primary[order], points=points.take(order),
                        emission=emission, background=background, alpha=np.clip(1.0 - escaped, 0.0, 1.0),
                        rays=rays, camera_hit=first[0], camera_tri=first[1], camera_points=first[2],
-                       holdout=held_weight)
+                       holdout=held_weight,
+                       catcher=(np.concatenate(catcher_parts) if catcher_parts else np.zeros(0, bool))[order]
+                       if catcher is not None else None,
+                       catcher_weight=catcher_weight, catcher_background=catcher_background)
 
 
 def _intersect(tracer, camera_tracer, org, dirn, straight):

@@ -19,6 +19,8 @@
 - an object's **Holdout** (Object > Visibility) or its collection's (the
   view layer's Holdout toggle): it leaves its pixels transparent (alpha 0,
   black), as Cycles;
+- an object's **Shadow Catcher** (Object > Visibility): it shows only the
+  shadows cast on it (lightcuts_core.shadow_catcher, Cycles' film values);
 - **light groups** (``object.lightgroup``, ``world.lightgroup``, listed in
   the view layer's Light Groups): a light adds to its group's pass,
   Combined_<group>. A group not listed in the view layer writes no pass.
@@ -106,11 +108,12 @@ def light_key(ob) -> LightKey:
 def object_flags(ob, holdout_names=frozenset()) -> int:
     """lightsets.OBJECT_* bits of a geometry object's Ray Visibility and
     Holdout (its own, or its name in ``holdout_names``: holdout_objects)."""
-    from lightcuts_core.lightsets import OBJECT_CAMERA, OBJECT_HOLDOUT, OBJECT_SHADOW
+    from lightcuts_core.lightsets import OBJECT_CAMERA, OBJECT_CATCHER, OBJECT_HOLDOUT, OBJECT_SHADOW
     ob = getattr(ob, "original", None) or ob
     return ((OBJECT_CAMERA if getattr(ob, "visible_camera", True) else 0)
             | (OBJECT_SHADOW if getattr(ob, "visible_shadow", True) else 0)
-            | (OBJECT_HOLDOUT if getattr(ob, "is_holdout", False) or ob.name in holdout_names else 0))
+            | (OBJECT_HOLDOUT if getattr(ob, "is_holdout", False) or ob.name in holdout_names else 0)
+            | (OBJECT_CATCHER if getattr(ob, "is_shadow_catcher", False) else 0))
 
 
 def holdout_objects(view_layer) -> frozenset:

@@ -14,7 +14,10 @@ change a Cycles render are named:
   light only), and Blender passes switched on that the engine
   does not produce (the passes it writes are listed in ``passes.py``);
   collections set to Indirect Only.
-- objects: Shadow Catcher (Holdout, of objects and collections, light and
+- objects: Shadow Catcher under motion blur (the catcher is rendered as a
+  normal object) or with indirect light on (its unshadowed light holds the
+  VPLs of the whole scene; lightcuts_core.shadow_catcher), (Holdout, Shadow
+  Catcher, of objects and collections, light and
   shadow linking and light groups of lights and emissive objects are
   honoured: linking.py; with indirect light on, a light's linking applies
   to its direct light only), Ray Visibility (Glossy / Transmission / Volume Scatter
@@ -62,7 +65,6 @@ UNSUPPORTED_PASSES = (
 )
 # view_layer.cycles attribute -> pass name
 UNSUPPORTED_CYCLES_PASSES = (
-    ("use_pass_shadow_catcher", "Shadow Catcher"),
     ("use_pass_volume_direct", "Volume Direct"),
     ("use_pass_volume_indirect", "Volume Indirect"),
 )
@@ -140,15 +142,21 @@ def _view_layer_settings(view_layer, produced: set, warnings, indirect=False):
     walk(view_layer.layer_collection)
 
 
-def _object_settings(ob, indirect: bool, warnings):
+def _object_settings(ob, indirect: bool, warnings, motion: bool = False):
     ob = getattr(ob, "original", None) or ob  # (the evaluated copy drops e.g. lightgroup)
     name = ob.name
     is_light = ob.type == 'LIGHT'
     what = "Light" if is_light else "Object"
     # (a light's Holdout / Shadow Catcher flags mean nothing; new light
     # objects have is_shadow_catcher set)
-    if not is_light and getattr(ob, "is_shadow_catcher", False):
-        warnings.append(f"{what} '{name}': Shadow Catcher is not supported; rendered as a normal object")
+    if not is_light and getattr(ob, "is_shadow_catcher", False) and not getattr(ob, "is_holdout", False):
+        if motion:
+            warnings.append(f"{what} '{name}': Shadow Catcher is not supported with motion blur; rendered "
+                            "as a normal object")
+        elif indirect:
+            warnings.append(f"{what} '{name}': Shadow Catcher with Indirect Light: the indirect light "
+                            "(virtual point lights) in its shadows' ratio is that of the whole scene, not "
+                            "of the catchers alone as in Cycles")
     linking = getattr(ob, "light_linking", None)
     if linking is not None and is_light and indirect and (
             linking.receiver_collection is not None or linking.blocker_collection is not None):
@@ -212,7 +220,7 @@ def unsupported_settings(depsgraph, settings=None, produced_passes=()) -> list[s
     _view_layer_settings(depsgraph.view_layer, set(produced_passes), warnings, indirect)
     materials = {}
     for ob in depsgraph.objects:
-        _object_settings(ob, indirect, warnings)
+        _object_settings(ob, indirect, warnings, _motion_blur_on(scene, depsgraph.view_layer))
         for slot in getattr(ob, "material_slots", ()):
             if slot.material is not None:
                 original = getattr(slot.material, "original", None) or slot.material

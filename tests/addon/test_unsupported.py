@@ -23,9 +23,16 @@ def _collection(scene, name, *objects):
     return coll
 
 
-def _set_catcher(scene):
+def _set_catcher_motion(scene):
     bpy.data.objects["Box"].is_shadow_catcher = True
-    return ("Box", "Shadow Catcher")
+    scene.render.use_motion_blur = True
+    return ("Box", "Shadow Catcher", "motion blur")
+
+
+def _set_catcher_indirect(scene):
+    bpy.data.objects["Box"].is_shadow_catcher = True
+    scene.lightcuts.use_indirect = True
+    return ("Box", "Shadow Catcher", "Indirect Light")
 
 
 def _set_linking_indirect(scene):
@@ -157,18 +164,13 @@ def _set_pass_vector(scene):
     return ("Vector", "pass")
 
 
-def _set_shadow_catcher_pass(scene):
-    bpy.context.view_layer.cycles.use_pass_shadow_catcher = True
-    return ("Shadow Catcher", "pass")
-
-
 KINDS = {f.__name__[5:]: f for f in (
-    _set_catcher, _set_linking_indirect, _set_volume_visibility,
+    _set_catcher_motion, _set_catcher_indirect, _set_linking_indirect, _set_volume_visibility,
     _set_principled_anisotropic, _set_principled_diffuse_roughness,
     _set_glossy_visibility, _set_light_diffuse_visibility,
     _set_diffuse_visibility_indirect, _set_object_light_group, _set_view_layer_light_groups, _set_rolling_shutter,
     _set_dof_ratio, _set_collection_indirect_only, _set_volume_material, _set_world_volume,
-    _set_displacement, _set_hair, _set_volume_object, _set_pass_vector, _set_shadow_catcher_pass)}
+    _set_displacement, _set_hair, _set_volume_object, _set_pass_vector)}
 
 
 def test_plain_scene_has_no_warnings(empty_scene):
@@ -203,6 +205,8 @@ def test_honoured_settings_give_no_warning(empty_scene):
     box.light_linking.receiver_collection = _collection(empty_scene, "BoxReceivers")
     _collection(empty_scene, "Masked", box)
     bpy.context.view_layer.layer_collection.children["Masked"].holdout = True
+    box.is_shadow_catcher = True                 # (lightcuts_core.shadow_catcher) and its pass
+    bpy.context.view_layer.cycles.use_pass_shadow_catcher = True
     assert _warnings(empty_scene) == []
 
 

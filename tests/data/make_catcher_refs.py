@@ -1,0 +1,100 @@
+"""Render the Cycles 5.0.1 references of the shadow-catcher scene (run once).
+
+    .venv/bin/python tests/data/make_catcher_refs.py [--samples N]
+
+tests/data/catcher_scenes.py with the matched-scene settings (direct
+light, pixel-centre Gaussian 0.01 px filter), two seeds of N/2 samples
+averaged: tests/data/cycles_catcher.exr, Combined's RGBA in R, G, B, A
+(the approximate shadow catcher: the Shadow Catcher pass off), and
+tests/data/cycles_catcher_pass.exr with the pass on: Combined's RGBA and
+the Shadow Catcher pass's RGB in channels 4-6.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+sys.path[:0] = [os.path.join(HERE, "..", ".."), os.path.join(HERE, "..", "addon")]  # (run as a script)
+
+import bpy  # noqa: E402
+
+import catcher_scenes  # noqa: E402
+import matched_scenes  # noqa: E402
+
+
+def _read(path):
+    """{'Combined': (H,W,4), 'Shadow Catcher': (H,W,3)} of a Blender multilayer EXR."""
+    import OpenImageIO as oiio
+    inp = oiio.ImageInput.open(str(path))
+    chans = {}
+    sub = 0
+    while inp.seek_subimage(sub, 0):
+        spec = inp.spec()
+        px = np.asarray(inp.read_image(sub, 0, 0, spec.nchannels, oiio.FLOAT)).reshape(
+            spec.height, spec.width, spec.nchannels)
+        for c, name in enumerate(spec.channelnames):
+            layer, _, chan = name.rpartition(".")
+            chans.setdefault(layer.split(".", 1)[-1], {})[chan] = px[..., c].astype(np.float64)
+        sub += 1
+    inp.close()
+    out = {"Combined": np.stack([chans["Combined"][c] for c in "RGBA"], -1)}
+    if "Shadow Catcher" in chans:
+        out["Shadow Catcher"] = np.stack([chans["Shadow Catcher"][c] for c in "RGB"], -1)
+    return out
+
+
+def _write(path, pixels, meta):
+    import OpenImageIO as oiio
+    h, w, c = pixels.shape
+    spec = oiio.ImageSpec(w, h, c, oiio.FLOAT)
+    for k, v in meta.items():
+        spec.attribute(k, v)
+    tmp = path + ".tmp.exr"
+    out = oiio.ImageOutput.create(tmp)
+    out.open(tmp, spec)
+    out.write_image(np.ascontiguousarray(pixels, np.float32))
+    out.close()
+    os.replace(tmp, path)
+
+
+def render(samples, seed, pass_on, tmp):
+    scene = catcher_scenes.build(pass_on)
+    matched_scenes.cycles_settings(scene, samples, seed)
+    settings = scene.render.image_settings
+    settings.media_type = "MULTI_LAYER_IMAGE"
+    settings.file_format = "OPEN_EXR_MULTILAYER"
+    settings.color_depth = "32"
+    path = os.path.join(tmp, f"catcher_{int(pass_on)}_{seed}.exr")
+    scene.render.filepath = path
+    bpy.ops.render.render(write_still=True)
+    return _read(path)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--samples", type=int, default=2048)
+    args = ap.parse_args(argv)
+    with tempfile.TemporaryDirectory() as tmp:
+        for pass_on, name in ((False, "cycles_catcher.exr"), (True, "cycles_catcher_pass.exr")):
+            a = render(args.samples // 2, 1, pass_on, tmp)
+            b = render(args.samples // 2, 2, pass_on, tmp)
+            planes = [0.5 * (a["Combined"] + b["Combined"])]
+            if pass_on:
+                planes.append(0.5 * (a["Shadow Catcher"] + b["Shadow Catcher"]))
+            ref = np.concatenate(planes, -1)
+            diff = np.abs(a["Combined"][..., 3] - b["Combined"][..., 3]) / 2
+            noise = float(np.sqrt(np.mean(diff ** 2)))
+            _write(os.path.join(HERE, name), ref, {"lightcuts:samples": args.samples,
+                                                    "lightcuts:alpha_noise_abs": noise})
+            print(f"{name}: {args.samples} spp, alpha noise (rms, absolute) {noise:.5f}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
