@@ -1,4 +1,4 @@
-"""The matched scene of the shadow-catcher tests (tests/addon/test_shadow_catcher.py):
+"""The matched scene of the shadow-catcher tests (tests/addon/test_shadow_catcher_cycles.py):
 the point-light scene of tests/addon/matched_scenes.py (a floor, BoxA,
 BoxB under PointWarm, PointExposure, PointTemperature) with the Floor a
 shadow catcher (Object > Visibility > Shadow Catcher) and the film
