@@ -294,6 +294,27 @@ def _tile_batches(tile_id: np.ndarray, max_pixels: int) -> list:
     return [(a, b) for a, b in zip(bounds[:-1], bounds[1:])]
 
 
+def _add_aovs(images, scene: Scene, settings: RenderSettings, part, xs: np.ndarray, ys: np.ndarray, spp: int,
+              weights: np.ndarray) -> None:
+    """The data passes (settings.aovs) of one batch of camera paths (part,
+    its samples numbered from 0) resolved into its pixels xs, ys (B,) of
+    `images` (aovs.AOVImages, each pass allocated at the first batch);
+    weights (B*spp,) the batch's filter weights."""
+    from .aovs import resolve_aovs, sample_aovs
+    batch = resolve_aovs(sample_aovs(scene, settings.aovs, part.camera_hit, xs.size * spp, part.camera_tri,
+                                     part.camera_points, settings.mist),
+                         xs, ys, spp, weights, (scene.height, scene.width), scene)
+    for field in dataclasses.fields(batch):
+        image = getattr(batch, field.name)
+        if image is None:
+            continue
+        out = getattr(images, field.name)
+        if out is None:   # (the first batch's image: zeros beyond its pixels, as resolve_aovs leaves them)
+            setattr(images, field.name, image)
+        else:
+            out[ys, xs] = image[ys, xs]
+
+
 def _merge_paths(parts: list, starts: list, keep_camera_points: bool = True):
     """One specular.CameraPaths of batches of consecutive samples (parts[k]
     starting at sample starts[k]): sample indices shifted, arrays
@@ -654,11 +675,13 @@ class Renderer:
         return RenderResult(zeros(3), zeros(), zeros(), zeros(), zeros(), stats, cancelled=True,
                             block_size=zeros(), emission=zeros(3))
 
-    def _camera_paths(self, scene: Scene, settings: RenderSettings, pixels) -> tuple:
+    def _camera_paths(self, scene: Scene, settings: RenderSettings, pixels, aovs=None) -> tuple:
         """(xs, ys, tile_id (Q,) of the pixels in tile order, so that a tile
         is a contiguous run; weights (Q*spp,) their samples' filter weights;
         paths: specular.CameraPaths of every sample, its shading points
-        sorted by sample). pixels: (Q,2) or None (every pixel)."""
+        sorted by sample). pixels: (Q,2) or None (every pixel). aovs: an
+        aovs.AOVImages to fill with settings.aovs, batch by batch (the
+        per-sample values of a batch are its temporaries), or None."""
         w, h, ts = scene.width, scene.height, settings.tile_size
         if pixels is None:
             ys, xs = np.divmod(np.arange(w * h, dtype=np.int64), w)
@@ -687,12 +710,13 @@ class Renderer:
             key = ((ys[q0:q1] * w + xs[q0:q1])[:, None] * spp + np.arange(spp)).reshape(-1)
             part = trace_camera_paths(scene, self.tracer, self.tri_normal_geo, origin, direction,
                                       surface_points, settings.path_limits(), self.offset_scale, valid, key)
-            if not settings.aovs:   # (the unweighted camera hits serve the data passes only)
-                part.camera_points = None
+            if aovs is not None:   # (the unweighted camera hits serve the data passes only)
+                _add_aovs(aovs, scene, settings, part, xs[q0:q1], ys[q0:q1], spp, weights[q0 * spp:q1 * spp])
+            part.camera_points = None
             parts.append(part)
             starts.append(q0 * spp)
             del origin, direction, px, py
-        paths = _merge_paths(parts, starts, keep_camera_points=bool(settings.aovs))
+        paths = _merge_paths(parts, starts, keep_camera_points=False)
         return xs, ys, tile_id, weights, paths
 
     def render(self, settings: RenderSettings | None = None,
@@ -733,23 +757,22 @@ class Renderer:
         # motion blur, motion.py) x lens samples (depth of field)
         w, h, spp = scene.width, scene.height, samples_per_pixel(scene, settings.spp, settings.lens_samples,
                                                                  settings.motion_step)
+        aov_images = None
+        if settings.aovs:  # data passes of the camera rays' first hits (aovs.py), batch by batch
+            from .aovs import AOVImages
+            aov_images = AOVImages()
         with timer("camera_rays"):
-            xs, ys, tile_id, weights, paths = self._camera_paths(scene, settings, pixels)
+            xs, ys, tile_id, weights, paths = self._camera_paths(scene, settings, pixels, aov_images)
             points, point_sample = paths.points, paths.sample
         if setup.vpls is not None and len(setup.vpls) and setup.clamped_energy is None and len(points):
             with timer("vpl_generation"):
                 setup.clamped_energy = self._clamped_energy(setup, points)
 
         frame = _Frame(scene, forest.n_light_groups, paths, xs, ys, tile_id, spp, weights, list(notes))
-        result, n_samples = frame.result, frame.n_samples
+        result = frame.result
         if grid_warning:
             result.warnings.append(grid_warning)
-        if settings.aovs:  # data passes of the camera rays' first hits (aovs.py)
-            from .aovs import resolve_aovs, sample_aovs
-            with timer("camera_rays"):
-                result.aovs = resolve_aovs(sample_aovs(scene, settings.aovs, paths.camera_hit, n_samples,
-                                                       paths.camera_tri, paths.camera_points, settings.mist),
-                                           xs, ys, spp, weights, (h, w), scene)
+        result.aovs = aov_images
         # Pixel of each shading point; (-1, -1) for points reached through
         # specular paths (they get cuts of their own, workers.shade_tile).
         sample_xy = np.stack([np.repeat(xs, spp)[point_sample], np.repeat(ys, spp)[point_sample]], axis=1)

@@ -32,7 +32,8 @@
 
 --buffers: instead, the per-pixel buffers alone: a 1920 x 1080 render of
 a small room (testscenes.room_with_point_lights, 64 lights, max cut 8, in
-threads: every buffer in this process) at each --buffers-spp, in a Python
+threads: every buffer in this process; --buffers-aovs: with every data
+pass, AOVS) at each --buffers-spp, in a Python
 of its own each; prints the process's peak RSS (VmHWM) over its RSS before
 render() and that per pixel sample.
 
@@ -198,20 +199,25 @@ def render_step(npz, mode, scale, error, max_cut, threads):
                                                    result.emission) if a is not None)))))
 
 
-def buffers_step(spp, width=1920, height=1080):
+AOVS = ("depth", "mist", "normal", "position", "object_index", "material_index", "albedo", "denoising_normal",
+        "crypto_object", "crypto_material")
+
+
+def buffers_step(spp, aovs=False, width=1920, height=1080):
     """The peak memory of render() over the RSS before it, at width x height
     and spp samples per pixel, of a scene that needs almost nothing else."""
     from lightcuts_core import testscenes
     from lightcuts_core.render import Renderer, RenderSettings
     scene = testscenes.room_with_point_lights(64, width, height)
     renderer = Renderer(scene, threads=2)
-    settings = RenderSettings(max_cut=8, spp=spp, threads=2, processes=False, visibility_grid=False)
+    settings = RenderSettings(max_cut=8, spp=spp, threads=2, processes=False, visibility_grid=False,
+                              aovs=AOVS if aovs else ())
     before = proc_memory()["rss"]
     t0 = time.perf_counter()
     result = renderer.render(settings)
     t = time.perf_counter() - t0
     hwm = proc_memory()["hwm"]
-    print(json.dumps(dict(step="buffers", spp=spp, width=width, height=height, rss_before=before, hwm=hwm,
+    print(json.dumps(dict(step="buffers", spp=spp, aovs=bool(aovs), width=width, height=height, rss_before=before, hwm=hwm,
                           render_s=t, samples=int(result.stats.samples),
                           shading_points=int(result.stats.shading_points))))
 
@@ -270,6 +276,7 @@ def main(argv=None):
     parser.add_argument("--full-frame-max-cut", type=int, default=0)
     parser.add_argument("--buffers", action="store_true")
     parser.add_argument("--buffers-spp", default="1,4")
+    parser.add_argument("--buffers-aovs", action="store_true", help="with every data pass (AOVS) on")
     parser.add_argument("--buffers-step", type=int, help=argparse.SUPPRESS)
     parser.add_argument("--export", nargs=2, metavar=("BLEND", "NPZ"), help=argparse.SUPPRESS)
     parser.add_argument("--render", nargs=2, metavar=("NPZ", "MODE"), help=argparse.SUPPRESS)
@@ -277,11 +284,12 @@ def main(argv=None):
     if args.export:
         return export_step(*args.export)
     if args.buffers_step:
-        return buffers_step(args.buffers_step)
+        return buffers_step(args.buffers_step, args.buffers_aovs)
     if args.buffers:
-        print("# per-pixel buffers of a 1920x1080 render (a 64-light room, max cut 8, 2 threads)")
+        print("# per-pixel buffers of a 1920x1080 render (a 64-light room, max cut 8, 2 threads"
+              + (", every data pass)" if args.buffers_aovs else ")"))
         for spp in (int(x) for x in args.buffers_spp.split(",")):
-            b = _run_step(["--buffers-step", str(spp)])
+            b = _run_step(["--buffers-step", str(spp)] + (["--buffers-aovs"] if args.buffers_aovs else []))
             extra = b["hwm"] - b["rss_before"]
             print(f"spp {spp}: {b['samples']:,} samples, {b['shading_points']:,} shading points: peak RSS "
                   f"{_mib(b['hwm'])}, {_mib(extra)} over the RSS before render() "
