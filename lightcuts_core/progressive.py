@@ -116,12 +116,14 @@ def pass_strides(strides: tuple, width: int, height: int, first_pass_pixels: int
 def first_pass_settings(settings: RenderSettings, error: float, max_cut: int) -> RenderSettings:
     """The cheaper settings of a restart's first pass: error at least
     ``error``, max cut at most ``max_cut``, one sample, no indirect light,
+    no glossy rays (the glossy bounce: its secondary points would cost the
+    first image 2-4x in a Principled scene, docs/PERFORMANCE.md),
     a cut per pixel (its pixels are a stride apart: blocks of them are not
     coherent; measured 0.26-0.29 s against 0.32-0.38 s with block cuts for
     the conference room's 30x17 first pass, 12 runs each, load 9)."""
     return dataclasses.replace(settings, error=max(float(settings.error), float(error)),
                                max_cut=min(int(settings.max_cut), int(max_cut)), spp=1, indirect=False,
-                               block_cuts=False)
+                               glossy_samples=0, block_cuts=False)
 
 
 def lights_changed(a: Scene, b: Scene) -> bool:

@@ -140,6 +140,7 @@ def test_passes_coarse_to_fine_final_equals_render(room):
     # first pass's cheaper settings) ...
     first = first_pass_settings(SETTINGS, progressive.FIRST_PASS_ERROR, progressive.FIRST_PASS_MAX_CUT)
     assert first.error == pytest.approx(0.2) and first.max_cut == 64 and not first.block_cuts
+    assert first.glossy_samples == 0
     for p in passes[:-1]:
         coarse = render(pass_camera(room, p.stride), first if p.index == 0 else SETTINGS)
         np.testing.assert_allclose(p.image[..., :3], coarse.radiance, rtol=1e-5, atol=1e-7)
