@@ -211,3 +211,45 @@ def test_shadowed_mg_all_lit_and_none_lit(case):
         np.testing.assert_array_equal(bits(mgv), bits(mgv_ref))
         np.testing.assert_array_equal(traced, traced_ref)
         assert len(traced) == (n if pts is lit_points else 0)
+
+
+def mapped_points(rng, points, fraction):
+    """The points with a fraction of them normal-mapped: their shading
+    normal tilted up to 40 degrees off the interpolated one (the given
+    normal becomes the smooth normal), diffuse and Phong-glossy alike."""
+    p = len(points)
+    n = points.normal
+    t = _unit(rng, p)
+    t -= (t * n).sum(1, keepdims=True) * n
+    t /= np.linalg.norm(t, axis=1, keepdims=True)
+    tilt = np.radians(rng.uniform(0, 40, p))[:, None]
+    mapped = (np.cos(tilt) * n + np.sin(tilt) * t).astype(np.float32)
+    mapped /= np.linalg.norm(mapped, axis=1, keepdims=True)
+    shading_n = np.where((rng.random(p) < fraction)[:, None], mapped, n).astype(np.float32)
+    return ShadingPoints(points.position, shading_n, points.geo_normal, points.wo, points.diffuse,
+                         points.specular, points.exponent, smooth_normal=n.copy())
+
+
+@pytest.mark.parametrize("fraction", [0.3, 1.0])  # (bump_rows' sparse path; the table with the albedo)
+@pytest.mark.parametrize("kind", ["omni", "oriented"])
+def test_fast_path_equals_general_with_normal_maps(case, kind, fraction, monkeypatch):
+    """Normal-mapped points (the bump shadowing term on the diffuse lobe,
+    its validity on the glossy one): fast == general bit for bit, with a
+    point index and on slices of the point tables."""
+    rng, points, lights = case
+    points = mapped_points(rng, points, fraction)
+    assert points.mapped.mean() > fraction / 2 and points.glossy.any()
+    r = 5000
+    pt = rng.integers(0, len(points), r).astype(np.int32)
+    light = rng.integers(0, 200, r).astype(np.int32)
+    for chunk in (shading.EVAL_CHUNK, 1000):
+        monkeypatch.setattr(shading, "EVAL_CHUNK", chunk)
+        fast = shading._eval_mg_fast(kind, points, pt, lights, light)
+        assert_same_bits(fast, shading._eval_mg_general(kind, points, pt, lights, light))
+    monkeypatch.setattr(shading, "EVAL_CHUNK", 128)
+    assert_fast_is_general(kind, points, None, lights, rng.integers(0, 200, len(points)))
+    # the term is applied: the mapped pairs differ from the same points unmapped
+    plain = ShadingPoints(points.position, points.normal, points.geo_normal, points.wo, points.diffuse,
+                          points.specular, points.exponent)
+    m = points.mapped[pt]
+    assert (fast[0][m] < shading._eval_mg_fast(kind, plain, pt, lights, light)[0][m]).any()
