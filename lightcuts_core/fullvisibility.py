@@ -74,6 +74,10 @@ class FullVisibility:
                 cos_half = np.where(ies_lights.profile >= 0, np.float32(1.0), cos_half)
             spot_free[:k] = node_spot_free(forest.omni_tree, cos_half)
         self.spot_free = spot_free
+        # nodes over sphere lights with Soft Falloff or a cone: factors <= 1
+        # the lower bounds do not include (sphere_lights.py): no lower bound
+        from .sphere_lights import node_has_factor
+        self.sphere_nodes = node_has_factor(forest, scene)
         self.group_pixels = int(group_pixels)
         self.point_fallback = bool(point_fallback)
         self.shafts_tested = 0
@@ -97,6 +101,8 @@ class FullVisibility:
                                 np.take(forest.bbox_max, nd, axis=0), np.take(forest.cone_axis, nd, axis=0),
                                 np.take(forest.cone_cos, nd), spot_free=np.take(self.spot_free, nd))
             out[sel] = luminance(lb * np.take(forest.intensity, nd, axis=0))
+        if self.sphere_nodes is not None:
+            out[np.take(self.sphere_nodes, nodes)] = 0
         if forest.node_partial is not None:   # (lights of some lobes only: no lower bound)
             out[np.take(forest.node_partial, nodes)] = 0
         return out

@@ -331,6 +331,10 @@ def _emit(scene, n: int, rng: np.random.Generator, offset: float):
         d = _cosine_directions(nrm, u1[sel], u2[sel])                 # pdf cos / pi
         direction[sel] = d
         origin[sel] = scene.oriented_position[li].astype(np.float64) + offset * d
+        from .sphere_lights import light_factors
+        f = light_factors(scene, li, d)     # a spot sphere's cone along d (sphere_lights.py)
+        if f is not None:
+            power[sel] *= f[:, None]
         counts_per_kind["oriented"] = int(sel.size)
 
     sel = np.flatnonzero(g == 2)

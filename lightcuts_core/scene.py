@@ -152,7 +152,10 @@ AREA_CAMERA, AREA_GLOSSY, AREA_TRANSMISSION = 1, 2, 4
 # none. Ns rows: centre, radius (> 0), radiance (W m^-2 sr^-1, uniform over
 # the shape), disk (1: Soft Falloff's disk of that radius facing the ray's
 # origin, 0: a sphere), the AREA_* bits of the rays that see it, and the
-# spot cone (axis, cos_half, blend as omni_spot_*; cos_half < -1: a point).
+# spot cone (axis, cos_half, blend as omni_spot_*; cos_half < -1: a point);
+# first, count: the oriented lights [first, first + count) that shade it
+# (lightcuts_core.sphere_lights: its Soft Falloff and cone; 0, 0 = none,
+# the default when absent).
 _OPTIONAL_SPHERE_ARRAYS = {
     "sphere_center": (np.float32, ("Ns", 3)),
     "sphere_radius": (np.float32, ("Ns",)),
@@ -162,6 +165,8 @@ _OPTIONAL_SPHERE_ARRAYS = {
     "sphere_spot_axis": (np.float32, ("Ns", 3)),
     "sphere_spot_cos_half": (np.float32, ("Ns",)),
     "sphere_spot_blend": (np.float32, ("Ns",)),
+    "sphere_first": (np.int32, ("Ns",)),
+    "sphere_count": (np.int32, ("Ns",)),
 }
 # Suns' disks seen by rays that escape (lightcuts_core.light_shapes), added
 # within version 1; absent = none. Nu rows: the unit direction towards the
@@ -299,6 +304,8 @@ class Scene:
     sphere_spot_axis: np.ndarray | None = None      # (Ns,3) unit
     sphere_spot_cos_half: np.ndarray | None = None  # (Ns,) < -1: a point light
     sphere_spot_blend: np.ndarray | None = None     # (Ns,)
+    sphere_first: np.ndarray | None = None          # (Ns,) int32 its first oriented light
+    sphere_count: np.ndarray | None = None          # (Ns,) int32 its oriented lights (0: none)
     # Suns' disks seen by escaping rays (_OPTIONAL_SUN_ARRAYS).
     sun_direction: np.ndarray | None = None         # (Nu,3) unit, towards the sun
     sun_cos_half: np.ndarray | None = None          # (Nu,)
@@ -411,9 +418,18 @@ class Scene:
             if not np.all(np.isfinite(arr)):
                 raise SceneError(f"{name}: non-finite value (NaN or inf)")
             setattr(self, name, arr)
+        if self.sphere_center is not None:
+            for name in ("sphere_first", "sphere_count"):   # (absent: no oriented lights of their own)
+                if getattr(self, name) is None:
+                    setattr(self, name, np.zeros(np.shape(self.sphere_center)[:1], np.int32))
         for group, first in ((_OPTIONAL_AREA_ARRAYS, "area_center"), (_OPTIONAL_SPHERE_ARRAYS, "sphere_center"),
                              (_OPTIONAL_SUN_ARRAYS, "sun_direction")):
             self._validate_shape_arrays(group, first)
+        lamps = self.oriented_position.shape[0] - int(self.n_vpl)
+        if self.sphere_count.size and (self.sphere_count.min() < 0 or self.sphere_first.min() < 0
+                                       or (self.sphere_first + self.sphere_count).max() > max(lamps, 0)):
+            raise SceneError(f"sphere_first, sphere_count: each sphere's oriented lights must lie in "
+                             f"[0, {lamps}) (the oriented lights before the VPLs)")
         n_dir = self.directional_direction.shape[0]
         for name, fill in _OPTIONAL_DIRECTIONAL.items():
             value = getattr(self, name)

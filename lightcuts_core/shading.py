@@ -38,6 +38,8 @@ import dataclasses
 
 import numpy as np
 
+from .sphere_lights import apply_factors as apply_sphere_factors
+
 # Rec. 709 luminance weights, Y = 0.2126 R + 0.7152 G + 0.0722 B (the one
 # home of these numbers: docs/ARCHITECTURE.md, "Conventions"), in float64
 # and rounded to float32 (for float32 arrays).
@@ -843,9 +845,10 @@ def _spot_g(g, wx, wy, wz, cos_half, fl, light_idx):
     g[s] *= spot_factor(cos_axis, np.take(cos_half, s), blend)
 
 
-def _emitter_g(g, wx, wy, wz, lrows, fl, light_idx, t):
+def _emitter_g(g, wx, wy, wz, lrows, fl, light_idx, t, dist):
     """g (r,) *= the emitter cosine max(0, dot(n_l, -wi)) of oriented lights
-    (normals in lrows[:, 3:6]), the VPLs' 1/d^2 first clamped to 1/d_min^2.
+    (normals in lrows[:, 3:6]), the VPLs' 1/d^2 first clamped to 1/d_min^2,
+    and the sphere lights' Soft Falloff and cone (sphere_lights.py).
     Returns the rows that are VPLs as a bool mask (None: no VPL)."""
     # emitter cosine max(0, -dot(n_l, wi))
     cos_l = lrows[:, 3] * wx
@@ -864,6 +867,7 @@ def _emitter_g(g, wx, wy, wz, lrows, fl, light_idx, t):
             # VPLs (Walter et al. 2005, sec. 6): G = cos / max(d^2, d_min^2)
             np.minimum(g, fl.clamp, out=g, where=vpl)
     g *= cos_l
+    apply_sphere_factors(g, wx, wy, wz, dist, cos_l, fl.lights, light_idx)
     return vpl
 
 
@@ -903,7 +907,7 @@ def _eval_mg_block(points, point_idx, fl, light_idx, mg, wi, dist):
         if fl.any_spot:
             _spot_g(g, wx, wy, wz, np.ascontiguousarray(lrows[:, 3]), fl, light_idx)
     else:
-        diffuse_only = _emitter_g(g, wx, wy, wz, lrows, fl, light_idx, t)
+        diffuse_only = _emitter_g(g, wx, wy, wz, lrows, fl, light_idx, t, dist)
     # receiver cosine max(0, dot(n_s, wi))
     cos_i = geo[:, 3] * wx
     np.multiply(geo[:, 4], wy, out=t)
@@ -1120,6 +1124,8 @@ def _eval_mg_general(kind: str, points: ShadingPoints, point_idx, lights, light_
             # by instant_radiosity.clamped_energy_fraction).
             g[v] = np.minimum(np.take(g, v), clamp[1])
         g *= cos_l
+        # point / spot lights of radius > 0: Soft Falloff and the cone (sphere_lights.py)
+        apply_sphere_factors(g, wi[:, 0], wi[:, 1], wi[:, 2], dist, cos_l, lights, light_idx)
         mg = material_term(points, point_idx, wi)
         if v is not None and points.glossy.any():
             # VPLs light the diffuse lobe only: a glossy lobe (up to n = 10^4)

@@ -39,9 +39,12 @@ Point (``omni_*``, cos_half = -2, i.e. no cone)
   far field), stratified into oriented lights over its surface
   (``conversions.sphere_light_to_oriented``), sharing the budget with the
   area lights: soft shadows and the near field. ``use_soft_falloff`` (on by
-  default: a dimmer near field, e.g. 0.9914 at r = 0.05 m in a room,
-  measured against Cycles) is not modelled (a warning). Spot lights of
-  radius > 0 stay points (a warning).
+  default: Cycles' disk facing the shaded point, a dimmer near field, e.g.
+  0.9914 at r = 0.05 m in a room) multiplies them by d^2 / (d^2 + r^2)
+  (lightcuts_core.sphere_lights). Spot lights of radius > 0 alike, each
+  oriented light times the cone's smoothstep towards the shaded point
+  (Scene.sphere_first/count name each sphere's oriented lights); with an
+  IES Texture they stay points (a warning).
 Spot (``omni_*`` with a cone)
 - I = colour * P / (4 pi) inside the cone, the same as a point of that power
   (measured ratio 0.99997; normalize off x4 like the point light).
@@ -207,7 +210,7 @@ def _sphere_shape(ob, light, position, radius, radiance, cone=None) -> dict:
     axis, cos_half, blend = cone if cone is not None else (np.array([0.0, 0.0, -1.0]), -2.0, 0.0)
     return dict(center=position, radius=radius, radiance=radiance,
                 disk=int(bool(getattr(light, "use_soft_falloff", True))), visibility=_seen_by(ob, light),
-                spot_axis=axis, spot_cos_half=cos_half, spot_blend=blend)
+                spot_axis=axis, spot_cos_half=cos_half, spot_blend=blend, first=0, count=0)
 
 
 def _seed_for(seed: int, index: int) -> int:
@@ -274,20 +277,7 @@ def export_lights(depsgraph, light_budget: int, seed: int):
             radius = float(light.shadow_soft_size)
             if not normalize:
                 intensity = intensity * 4.0 * (math.pi * radius * radius if radius > 0 else 1.0)
-            if kind == "POINT" and radius > 0:
-                # a sphere light (Cycles): oriented lights over its surface
-                if getattr(light, "use_soft_falloff", False):
-                    warnings.append(f"Light {name}: Soft Falloff (the dimmer near field of a sphere light) "
-                                    "is not modelled; rendered as a sphere light without it")
-                radiance = intensity / (math.pi * radius * radius)       # far field I = L pi r^2
-                areas.append(dict(name=name, center=position, radius=radius, shape="SPHERE", key=key,
-                                  radiance=radiance,
-                                  weight=float(LUMINANCE64 @ radiance) * math.pi * 4 * math.pi * radius ** 2))
-                shapes.append(_sphere_shape(ob, light, position, radius, radiance))
-                continue
-            if kind == "SPOT" and radius > 0:
-                warnings.append(f"Light {name}: radius {radius:g} m: the soft shadows of a spot light of "
-                                "radius > 0 are not modelled; rendered as a point")
+            cone = None
             if kind == "SPOT":
                 axis = _unit(-matrix[:3, 2])
                 if axis is None:
@@ -298,6 +288,20 @@ def export_lights(depsgraph, light_budget: int, seed: int):
                 blend = min(max(float(light.spot_blend), 0.0), 1.0)
                 if getattr(light, "use_square", False):
                     warnings.append(f"Light {name}: square spot approximated by a round cone")
+                cone = (axis, cos_half, blend)
+            if radius > 0 and (kind == "POINT" or profile is None):
+                # a sphere light (Cycles): oriented lights over its surface; its
+                # Soft Falloff and a spot's cone shade them (lightcuts_core.sphere_lights)
+                radiance = intensity / (math.pi * radius * radius)       # far field I = L pi r^2
+                areas.append(dict(name=name, center=position, radius=radius, shape="SPHERE", key=key,
+                                  radiance=radiance, sphere=len(shapes),
+                                  weight=float(LUMINANCE64 @ radiance) * math.pi * 4 * math.pi * radius ** 2))
+                shapes.append(_sphere_shape(ob, light, position, radius, radiance, cone))
+                continue
+            if kind == "SPOT" and radius > 0:
+                warnings.append(f"Light {name}: radius {radius:g} m with an IES Texture: the soft shadows "
+                                "of its sphere are not modelled; rendered as a point with the profile")
+            if kind == "SPOT":
                 omni.append((position, intensity, axis, cos_half, blend, key))
                 if radius > 0:   # its disk / sphere is still seen as Cycles shows it
                     shapes.append(_sphere_shape(ob, light, position, radius, intensity / (math.pi * radius ** 2),
@@ -407,6 +411,10 @@ def export_lights(depsgraph, light_budget: int, seed: int):
             a["center"], a["normal"], a["u_axis"], a["size_u"], a["size_v"], a["shape"],
             a["radiance"], int(n), _seed_for(seed, i)) for i, (a, n) in enumerate(zip(areas, counts_area))]
         arrays["keys_oriented"] = np.repeat(key_index(areas), [p[0].shape[0] for p in parts]).astype(np.int32)
+        first = np.concatenate([[0], np.cumsum([p[0].shape[0] for p in parts])])
+        for i, a in enumerate(areas):
+            if a["shape"] == "SPHERE":   # the sphere's own oriented lights (Scene.sphere_first/count)
+                shapes[a["sphere"]].update(first=int(first[i]), count=int(parts[i][0].shape[0]))
         for key, k in (("oriented_position", 0), ("oriented_normal", 1), ("oriented_intensity", 2)):
             arrays[key] = np.ascontiguousarray(np.concatenate([p[k] for p in parts]), np.float32)
     flat = [a for a in areas if a["shape"] != "SPHERE"]   # (sphere lights: not drawn)
@@ -423,7 +431,7 @@ def export_lights(depsgraph, light_budget: int, seed: int):
         # point and spot lights' spheres / disks, seen by rays (Scene.sphere_*)
         for field in shapes[0]:
             arrays["sphere_" + field] = np.asarray([sh[field] for sh in shapes],
-                                                   np.int32 if field in ("disk", "visibility") else np.float32)
+                                                   np.int32 if field in ("disk", "visibility", "first", "count") else np.float32)
     if sun_disks:
         for field in sun_disks[0]:
             arrays["sun_" + field] = np.asarray([d[field] for d in sun_disks],

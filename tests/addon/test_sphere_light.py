@@ -3,7 +3,9 @@ Cycles 5.0.1 (tests/data/make_sphere_refs.py): soft shadows and the near
 field, mean relative luminance error <= 2% and bias <= 0.5% over the lit
 pixels (as tests/addon/test_cycles_match.py measures). The same scene with a
 radius-0 light (the same scene rendered with a point) is measurably
-different, so the test can fail."""
+different, so the test can fail. With Soft Falloff on, and spots of
+radius > 0 (lightcuts_core.sphere_lights), the same measure against their
+own references (tests/data/cycles_sphere_soft.exr, cycles_sphere_spot.exr)."""
 
 import os
 import sys
@@ -55,23 +57,84 @@ def test_sphere_light_matches_cycles(addon):
     assert point["p95_rel_err"] > 2 * stats["p95_rel_err"] and point["mean_rel_err"] > MEAN_REL_ERR / 2
 
 
-def test_soft_falloff_and_spot_radius_are_named(addon):
+def _matched(scene, name):
+    scene.render.engine = "LIGHTCUTS"
+    props = scene.lightcuts
+    props.spp = 1
+    props.light_budget = 4096
+    props.error = 0.005
+    from blender_scenes import render_lightcuts
+    record = render_lightcuts(scene)
+    assert record["error"] is None, record["reports"]
+    return record, check_units.compare(record["result"].radiance.astype(np.float64), _reference(name))
+
+
+def test_soft_falloff_matches_cycles(addon):
+    """PointWarm with Soft Falloff on (Cycles' disk facing the shaded
+    point, d^2/(d^2+r^2) near the light): <= 2% mean, bias <= 0.5%; the
+    same light without it (a sphere) is measurably brighter than Cycles."""
+    scene = sphere_scenes.build_sphere_scene(soft=True)
+    record, stats = _matched(scene, "sphere_soft")
+    assert not [m for level, m in record["reports"] if "PointWarm" in m], record["reports"]
+    bpy.data.objects["PointWarm"].data.use_soft_falloff = False
+    _, off = _matched(scene, "sphere_soft")
+    print(f"sphere r=0.3 Soft Falloff: mean |rel err| {100 * stats['mean_rel_err']:.2f}%, bias "
+          f"{100 * stats['bias']:+.2f}%, 95th percentile {100 * stats['p95_rel_err']:.2f}%; Soft Falloff off "
+          f"instead: mean {100 * off['mean_rel_err']:.2f}%, bias {100 * off['bias']:+.2f}%")
+    assert stats["mean_rel_err"] <= MEAN_REL_ERR, stats
+    assert abs(stats["bias"]) <= BIAS, stats
+    assert off["bias"] > 2 * abs(stats["bias"]) and off["bias"] > BIAS, off
+
+
+def test_spot_radius_matches_cycles(addon):
+    """SpotNarrow r = 0.25 m (Soft Falloff) and SpotHard r = 0.2 m (a
+    sphere) with their cones: <= 2% mean, bias <= 0.5%; the same spots as
+    points are measurably different."""
+    scene = sphere_scenes.build_spot_sphere_scene()
+    record, stats = _matched(scene, "sphere_spot")
+    assert not [m for level, m in record["reports"] if "Spot" in m and "radius" in m], record["reports"]
+    assert record["scene"].n_oriented == 4096          # the spheres' lights
+    for name in sphere_scenes.SPOT_RADII:
+        bpy.data.objects[name].data.shadow_soft_size = 0.0
+    _, point = _matched(scene, "sphere_spot")
+    print(f"spots r=0.25 (soft) and 0.2 (sphere): mean |rel err| {100 * stats['mean_rel_err']:.2f}%, bias "
+          f"{100 * stats['bias']:+.2f}%, 95th percentile {100 * stats['p95_rel_err']:.2f}%; as points instead: "
+          f"mean {100 * point['mean_rel_err']:.2f}%, 95th percentile {100 * point['p95_rel_err']:.2f}%")
+    assert stats["mean_rel_err"] <= MEAN_REL_ERR, stats
+    assert abs(stats["bias"]) <= BIAS, stats
+    assert point["p95_rel_err"] > 2 * stats["p95_rel_err"] and point["mean_rel_err"] > MEAN_REL_ERR / 2
+
+
+def test_soft_falloff_and_spot_radius_are_exported(addon):
+    """No warning for Soft Falloff or a spot's radius: both become the
+    sphere's oriented lights, named by Scene.sphere_first/count with the
+    disk flag and the cone."""
     scene = sphere_scenes.build_sphere_scene()
     bpy.data.objects["PointWarm"].data.use_soft_falloff = True
     spot = bpy.data.lights.new("RoundSpot", "SPOT")
     spot.shadow_soft_size = 0.2
+    spot.spot_size = 1.0
     ob = bpy.data.objects.new("RoundSpot", spot)
     ob.location = (0, 0, 3)
     scene.collection.objects.link(ob)
     arrays, warnings = check_units.lights_mod.export_lights(bpy.context.evaluated_depsgraph_get(), 256, 0)
-    assert any("PointWarm" in w and "Soft Falloff" in w for w in warnings), warnings
-    assert any("RoundSpot" in w and "radius" in w for w in warnings), warnings
+    assert not any("PointWarm" in w or "RoundSpot" in w for w in warnings), warnings
     assert arrays["oriented_position"].shape == (256, 3)
+    assert arrays["omni_position"].shape[0] == 2                  # the two other points only
+    count = arrays["sphere_count"].tolist()           # (the budget shared by power)
+    assert sum(count) == 256 and min(count) > 0
+    assert sorted(arrays["sphere_first"].tolist()) == [0, count[0]]
+    k = int(np.flatnonzero(arrays["sphere_spot_cos_half"] >= -1)[0])
+    np.testing.assert_allclose(arrays["sphere_spot_cos_half"][k], np.cos(0.5), rtol=1e-6)
+    assert arrays["sphere_disk"].tolist() == [1, 1]
     # the sphere's lights lie on it, facing out, and carry its far-field intensity
+    p = 1 - k
+    first, count = int(arrays["sphere_first"][p]), int(arrays["sphere_count"][p])
+    rows = slice(first, first + count)
     centre = np.array(bpy.data.objects["PointWarm"].location)
-    offset = arrays["oriented_position"] - centre
+    offset = arrays["oriented_position"][rows] - centre
     np.testing.assert_allclose(np.linalg.norm(offset, axis=1), 0.3, rtol=1e-5)
-    np.testing.assert_allclose(offset / 0.3, arrays["oriented_normal"], atol=1e-5)
+    np.testing.assert_allclose(offset / 0.3, arrays["oriented_normal"][rows], atol=1e-5)
     power = bpy.data.objects["PointWarm"].data.energy
-    far = arrays["oriented_intensity"].sum(0) / 4            # sum of L dA / 4 = L pi r^2
+    far = arrays["oriented_intensity"][rows].sum(0) / 4            # sum of L dA / 4 = L pi r^2
     np.testing.assert_allclose(far, np.array([1.0, 0.9, 0.8]) * power / (4 * np.pi), rtol=1e-4)

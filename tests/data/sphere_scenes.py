@@ -2,7 +2,12 @@
 point-light scene of tests/addon/matched_scenes.py with PointWarm given a
 radius of 0.3 m and Soft Falloff off (a Lambertian sphere, as Cycles
 renders it), moved near BoxA (to (-1.4, -0.4, 1.2)) so that its soft
-shadow and near field show; the other two lights points."""
+shadow and near field show; the other two lights points.
+
+build_sphere_scene(soft=True): the same with Soft Falloff on (Blender's
+default: a disk facing the shaded point). build_spot_sphere_scene(): the
+spot matched scene with SpotNarrow of radius 0.25 m (Soft Falloff on) and
+SpotHard of radius 0.2 m (Soft Falloff off: a sphere with the cone)."""
 
 from __future__ import annotations
 
@@ -19,12 +24,25 @@ import matched_scenes  # noqa: E402
 RADIUS = 0.3
 
 
-def build_sphere_scene():
+SPOT_RADII = {"SpotNarrow": (0.25, True), "SpotHard": (0.2, False)}   # (radius, Soft Falloff)
+
+
+def build_sphere_scene(soft: bool = False):
     scene = matched_scenes.build_scene("point")
     ob = bpy.data.objects["PointWarm"]
     ob.location = (-1.4, -0.4, 1.2)
     light = ob.data
     light.shadow_soft_size = RADIUS
-    light.use_soft_falloff = False
+    light.use_soft_falloff = bool(soft)
+    bpy.context.view_layer.update()
+    return scene
+
+
+def build_spot_sphere_scene():
+    scene = matched_scenes.build_scene("spot")
+    for name, (radius, soft) in SPOT_RADII.items():
+        light = bpy.data.objects[name].data
+        light.shadow_soft_size = radius
+        light.use_soft_falloff = soft
     bpy.context.view_layer.update()
     return scene

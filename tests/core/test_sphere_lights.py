@@ -1,0 +1,174 @@
+"""Point and spot lights of radius r > 0 (lightcuts_core.sphere_lights):
+Soft Falloff (Cycles' disk facing the shaded point) and a spot's cone on the
+sphere's oriented lights, against closed forms computed another way, and
+Lightcuts against the exact reference with such lights: every pixel within
+its cut's error bound (the factors are <= 1, the bounds must still hold),
+with and without lower bounds."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from cut_bounds import assert_within_cut_bound
+from lightcuts_core import conversions, testscenes
+from lightcuts_core.render import Renderer, RenderSettings
+from lightcuts_core.shading import ShadingPoints, eval_mg
+
+N = 4096
+RHO = 0.5
+
+
+def _sphere_fields(centre, radius, radiance, soft, n=N, first=0, cone=None, seed=0):
+    pos, nrm, inten = conversions.sphere_light_to_oriented(centre, radius, radiance, n, seed)
+    axis, cos_half, blend = cone if cone is not None else ((0, 0, -1), -2.0, 0.0)
+    shape = dict(sphere_center=[centre], sphere_radius=[radius], sphere_radiance=[radiance],
+                 sphere_disk=[int(soft)], sphere_visibility=[0], sphere_spot_axis=[axis],
+                 sphere_spot_cos_half=[cos_half], sphere_spot_blend=[blend], sphere_first=[first],
+                 sphere_count=[n])
+    return (pos, nrm, inten), shape
+
+
+def _lights(parts, shapes):
+    out = {k: np.concatenate([p[i] for p in parts]).astype(np.float32)
+           for i, k in enumerate(("oriented_position", "oriented_normal", "oriented_intensity"))}
+    for k in shapes[0]:
+        out[k] = np.asarray(sum((s[k] for s in shapes), []),
+                            np.int32 if k in ("sphere_disk", "sphere_visibility", "sphere_first", "sphere_count")
+                            else np.float32)
+    return out
+
+
+def _floor_points(xy, z=0.0):
+    p = len(xy)
+    pos = np.float32([[x, y, z] for x, y in xy])
+    n = np.tile(np.float32([0, 0, 1]), (p, 1))
+    return ShadingPoints(pos, n, n.copy(), n.copy(), np.full((p, 3), RHO, np.float32),
+                         np.zeros((p, 3), np.float32), np.zeros(p, np.float32))
+
+
+def _irradiance_sum(points, lights):
+    """sum over the oriented lights of M*G*I (luminance-free: channel 0) / (rho/pi)."""
+    p = points.position.shape[0]
+    n = lights["oriented_position"].shape[0]
+    pt = np.repeat(np.arange(p), n)
+    li = np.tile(np.arange(n), p)
+    mg, _, _ = eval_mg("oriented", points, pt, lights, li)
+    c = (mg[:, 0] * lights["oriented_intensity"][li, 0]).reshape(p, n).sum(1)
+    return c / (RHO / math.pi)
+
+
+@pytest.mark.parametrize("height", [0.45, 0.8, 2.0])
+def test_soft_falloff_is_the_disk_facing_the_point(height):
+    """Floor points below and beside a sphere of radius 0.3 m at height h:
+    Cycles' disk facing x of radiance L gives E = L pi r^2 cos(alpha) /
+    (d^2 + r^2) (the cap of sin^2 = r^2 / (d^2 + r^2)); the sphere without Soft
+    Falloff E = L pi r^2 cos(alpha) / d^2 (the point light's), which the soft
+    case must not give near the light."""
+    r, L = 0.3, 2.0
+    centre = (0.0, 0.0, height)
+    xy = [(0.0, 0.0), (0.5, 0.0), (1.0, 0.7), (2.5, -1.0)]
+    points = _floor_points(xy)
+    d = np.array([math.sqrt(x * x + y * y + height * height) for x, y in xy])
+    cos_a = height / d
+    disk = L * math.pi * r * r * cos_a / (d * d + r * r)
+    sphere = L * math.pi * r * r * cos_a / (d * d)
+    for soft, want in ((True, disk), (False, sphere)):
+        part, shape = _sphere_fields(centre, r, (L, L, L), soft)
+        got = _irradiance_sum(points, _lights([part], [shape]))
+        np.testing.assert_allclose(got, want, rtol=4e-3, err_msg=f"soft={soft}")
+    assert disk[0] < sphere[0] * (1 - 0.5 * r * r / (height * height + r * r))
+
+
+def test_spot_sphere_cone_and_soft_falloff():
+    """A spot sphere far from the point: its light is the point light's
+    times Cycles' smoothstep of the direction centre -> x (the samples'
+    directions all but coincide), times d^2/(d^2+r^2) with Soft Falloff;
+    outside the cone nothing; the plain sphere rows (no factor) untouched."""
+    from lightcuts_core.shading import spot_factor
+    r, L, h = 0.05, 3.0, 3.0
+    cos_half, blend = math.cos(math.radians(30)), 0.4
+    xy = [(0.0, 0.0), (1.0, 0.5), (1.5, 0.3), (3.0, 0.0)]
+    points = _floor_points(xy)
+    d = np.array([math.sqrt(x * x + y * y + h * h) for x, y in xy])
+    cos_axis = np.float32(h / d)                               # axis straight down
+    cone = spot_factor(cos_axis, np.full(4, cos_half, np.float32), np.full(4, blend, np.float32))
+    assert cone[0] == 1 and 0 < cone[2] < 1 and cone[3] == 0
+    part0, plain = _sphere_fields((-4.0, 0.0, 1.0), 0.2, (L, L, L), False, n=512)
+    part, shape = _sphere_fields((0.0, 0.0, h), r, (L, L, L), True, n=1024, first=512,
+                                 cone=((0, 0, -1), cos_half, blend))
+    lights = _lights([part0, part], [plain, shape])
+    both = _irradiance_sum(points, lights)
+    only_plain = _irradiance_sum(points, _lights([part0], [plain]))
+    want = L * math.pi * r * r * (h / d) / (d * d + r * r) * cone
+    np.testing.assert_allclose(both - only_plain, want, rtol=3e-3, atol=1e-7)
+    free = {k: v for k, v in _lights([part0], [plain]).items() if not k.startswith("sphere_")}
+    np.testing.assert_array_equal(only_plain, _irradiance_sum(points, free))   # no factor: unchanged
+
+
+def _scene_with_spheres():
+    """tiny_scene (floor, glossy back wall, an occluder at z = 1) lit by a
+    soft sphere of 0.4 m near the floor and the wall and a soft-off spot
+    sphere of 0.3 m whose cone crosses the floor, plus its own lights."""
+    base = testscenes.tiny_scene(48, 36)
+    soft_part, soft = _sphere_fields((0.9, 1.2, 0.7), 0.4, (1.5, 1.4, 1.2), True, n=1024)
+    spot_part, spot = _sphere_fields((-1.0, -0.3, 1.9), 0.3, (4.0, 4.0, 4.0), False, n=1024, first=1024,
+                                     cone=((0.3, 0.2, -0.93), math.cos(math.radians(35)), 0.3), seed=1)
+    own = (base.oriented_position, base.oriented_normal, base.oriented_intensity)
+    lights = _lights([soft_part, spot_part, own], [soft, spot])
+    lights.pop("sphere_visibility")
+    return dataclasses.replace(base, **lights, sphere_visibility=np.zeros(2, np.int32)).validate()
+
+
+@pytest.fixture(scope="module")
+def renderer_and_reference():
+    scene = _scene_with_spheres()
+    renderer = Renderer(scene)
+    yield scene, renderer, renderer.render(RenderSettings(reference=True))
+    renderer.close()
+
+
+@pytest.mark.parametrize("mode", [dict(block_cuts=False, visibility_grid=False),
+                                  dict(block_cuts=True, visibility_grid=False),
+                                  dict(block_cuts=False, lower_bounds=True, visibility_grid=False)],
+                         ids=["plain", "block", "lower"])
+def test_lightcuts_within_bounds_with_sphere_factors(renderer_and_reference, mode):
+    scene, renderer, reference = renderer_and_reference
+    result = renderer.render(RenderSettings(error=0.02, **mode))
+    assert_within_cut_bound(result, reference, str(mode))
+    strict = renderer.render(RenderSettings(error=0.005, **mode))
+    lum, ref = strict.radiance @ _lum(), reference.radiance @ _lum()
+    lit = ref > 1e-3 * np.median(ref[ref > 0])
+    assert np.mean(np.abs(lum - ref)[lit] / ref[lit]) <= 0.005
+
+
+def test_the_factors_change_the_image(renderer_and_reference):
+    """Without sphere_first/count (no factor) the same lights render
+    measurably brighter: the factors are applied on the rendered path."""
+    scene, renderer, reference = renderer_and_reference
+    plain = dataclasses.replace(scene, sphere_count=np.zeros(2, np.int32)).validate()
+    r2 = Renderer(plain)
+    try:
+        other = r2.render(RenderSettings(reference=True))
+    finally:
+        r2.close()
+    lum, ref = other.radiance @ _lum(), reference.radiance @ _lum()
+    assert lum.sum() > 1.05 * ref.sum()
+
+
+def _lum():
+    return np.array([0.2126, 0.7152, 0.0722])
+
+
+def test_sphere_ranges_are_validated_and_saved(tmp_path):
+    from lightcuts_core.scene import SceneError, load_scene, save_scene
+    scene = _scene_with_spheres()
+    save_scene(tmp_path / "s.npz", scene)
+    back = load_scene(tmp_path / "s.npz")
+    np.testing.assert_array_equal(back.sphere_first, [0, 1024])
+    np.testing.assert_array_equal(back.sphere_count, [1024, 1024])
+    with pytest.raises(SceneError, match="sphere_first, sphere_count"):
+        dataclasses.replace(scene, sphere_first=np.int32([0, 1500])).validate()
+    old = dataclasses.replace(scene, sphere_first=None, sphere_count=None).validate()
+    np.testing.assert_array_equal(old.sphere_count, [0, 0])     # absent: no factor
