@@ -9,9 +9,10 @@ against the same node programs with the plain colours and no normal map
 ("plain nodes": the same Diffuse and Glossy (GGX) BSDF nodes, so only
 the textures, the normal map and their nodes differ).
 
-    .venv/bin/python tools/bench/bench_textures.py [--width 320 --height 240] [--lights 1000] [--repeat 2] [--split]
+    .venv/bin/python tools/bench/bench_textures.py [--width 320 --height 240] [--lights 1000] [--repeat 2] [--split] [--threads N]
 
-(--split: also textures only and the normal map only.) Every render uses
+(--split: also textures only and the normal map only; --threads: tile
+threads, default one per core.) Every render uses
 the same settings (block cuts, visibility grid off so no cache is
 involved, worker processes off: the shading points are made in this
 process either way). The times are the render's wall times and process
@@ -158,8 +159,10 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--split", action="store_true",
                     help="also render textures only and the normal map only")
+    ap.add_argument("--threads", type=int, default=None,
+                    help="tile threads (default: one per core)")
     args = ap.parse_args(argv)
-    settings = RenderSettings(visibility_grid=False, processes=False)
+    settings = RenderSettings(visibility_grid=False, processes=False, threads=args.threads)
     names = list(VARIANTS)[:3] + (list(VARIANTS)[3:] if args.split else [])
     scenes = {}
     for name in names:
@@ -180,7 +183,7 @@ def main(argv=None):
               f"({100 * (t - t_plain) / t_plain:+.1f}% against plain; surfaces {spent:.3f} s), "
               f"cut mean {result.stats.cut_mean:.1f}, shadow rays/px {result.stats.shadow_rays_per_pixel:.1f}")
     cpu = {name: min(c) for name, c in cpus.items()}
-    print(f"process CPU (both threads; steadier than wall time on a shared machine), best of {args.repeat}: "
+    print(f"process CPU (all threads; steadier than wall time on a shared machine), best of {args.repeat}: "
           + ", ".join(f"{name} {cpu[name]:.2f} s" for name in names))
     for base in ("plain", "plain nodes"):
         print(f"overhead (target <= 15%) against {base}: "
