@@ -28,13 +28,18 @@ throughput beta, with the surface's coverage ``alpha``, into
   each of weight ``beta * alpha * f cos / pdf / N`` =
   ``beta * alpha * F(wo.h) G2 / G1(wo) / N`` (microfacet.reflection_weight).
   The first glossy bounce of a path takes N rays, the later ones one each
-  (the number of rays grows linearly with the bounces, not as N^k). Where
+  through a Russian roulette (GLOSSY_ROULETTE; the number of rays grows
+  linearly with the bounces, not as N^k). Their random numbers are hashes
+  of the seed, the sample's key (render.py: pixel and sample) and the
+  branches the path took (_mix, _uniform): the same whatever the order of
+  the wavefront or the pixels rendered. Where
   they hit, Lightcuts shades weighted secondary points as it does behind a
   mirror: light that reached the lobe by one bounce off the surroundings.
   The lobe's direct light is already Lightcuts' (its shading point's
   cut), so a glossy ray gathers no emission from what is represented as a
   light (a one-sample MIS that gives the whole weight to light sampling,
-  which Cycles' NEE + MIS total equals): not the area lights' shapes, not
+  which Cycles' NEE + MIS total equals): not the area, point and spot
+  lights' shapes, not the suns' disks, not
   emissive surfaces when ``Scene.emission_as_lights`` (the add-on's
   export turns them into lights), not the world when
   ``Scene.world_as_lights`` (exported as directional lights); a mirror or
@@ -46,7 +51,8 @@ and so on until no ray is left. Bounce limits as Cycles counts them
 (kernel/integrator/path_state.h): a mirror, dielectric or glossy-sampled
 reflection counts a glossy bounce, a refraction a transmission bounce, both count towards the
 total ``max_bounces``; a straight-through ray counts a transparent bounce.
-A ray whose bounce goes beyond a limit is still traced, but only gathers
+A ray whose bounce goes beyond a limit is still traced (a glossy ray only
+when it can gather something, GlossyGather), but only gathers
 the emission and background it sees (Cycles' "terminate after transparent":
 a mirror under max_glossy_bounces = 0 still shows the lamps and the sky),
 and shades nothing more.
