@@ -185,3 +185,14 @@ def test_sun_disk_seen_in_mirror(addon, tmp_path):
     from tools.bench.cycles_reference import read_rgb
     hidden = read_rgb(bpy.context.scene.render.filepath) @ LUMINANCE
     assert (hidden[disk] < 5.0).all()
+
+
+@pytest.mark.parametrize("kind, world_lights", [("glossy_floor", 0), ("glossy_sky", 1)])
+def test_export_says_what_the_lights_stand_for(kind, world_lights, addon, tmp_path):
+    """The exported scene tells the glossy rays what the lights stand for:
+    emissive surfaces always (emission.py turns each into emitter lights),
+    the world when it is directional lights (a black world is none)."""
+    _, last = render_lightcuts(kind, tmp_path, addon)
+    scene = last["scene"]
+    assert scene.emission_as_lights == 1
+    assert scene.world_as_lights == world_lights
