@@ -33,22 +33,42 @@ lights get none (node_has_factor).
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
-# per-oriented-light table columns: r (0: no factor), soft (1/0), spot
-# cos_half (< -1: none), blend, axis x, y, z, 0
-_WIDTH = 8
-_TABLES: dict = {}   # id(Scene.sphere_first) -> (arrays, table): the last scenes' tables
+# Per oriented light (Nf + 1 rows: the lights of the spheres, then one
+# neutral row every later light maps to): soft_r, r with Soft Falloff (else
+# 0); spot (Nf + 1, 8) [cos_half (-2: none), 1 / ((1 - cos_half) blend)
+# (HARD for blend 0), axis x, y, z, 0, 0, 0]. A row without a factor gives
+# exactly 1 (r = 0; cos_half = -2 and inverse 1: smoothstep(cos_axis + 2) = 1).
+HARD = np.float32(1e30)   # blend 0: a hard step (t = +-huge, or 0 on the edge: 0, as cos_axis > cos_half)
+EPS = np.float32(1e-30)   # (d = 0: 0/0 avoided; a row without Soft Falloff stays exactly 1)
+_TABLES: dict = {}   # id(Scene.sphere_first) -> (arrays, FactorTable): the last scenes' tables
+
+
+@dataclasses.dataclass
+class FactorTable:
+    """Over the first Nf oriented lights (those of the spheres, Nf =
+    max(first + count)) and a neutral row Nf: soft_r (Nf+1,) float32 or
+    None (no Soft Falloff), spot (Nf+1, 8) float32 or None (no cone);
+    owned (Nf,) bool: the light has a factor."""
+    soft_r: np.ndarray | None
+    spot: np.ndarray | None
+    owned: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return self.owned.shape[0]
 
 
 def _field(lights, name):
     return lights.get(name) if isinstance(lights, dict) else getattr(lights, name, None)
 
 
-def factor_table(lights):
-    """(Nf, 8) float32 table over the first Nf oriented lights (those of
-    the spheres, Nf = max(first + count)), or None when no oriented light
-    has a factor (no sphere with Soft Falloff or a cone)."""
+def factor_table(lights) -> FactorTable | None:
+    """The FactorTable of the lights (cached per Scene arrays), or None when
+    no oriented light has a factor (no sphere with Soft Falloff or a cone)."""
     first = _field(lights, "sphere_first")
     count = _field(lights, "sphere_count")
     if first is None or count is None or not len(first):
@@ -59,60 +79,76 @@ def factor_table(lights):
     if hit is not None and all(a is b for a, b in zip(hit[0], arrays)):
         return hit[1]
     first, count, radius, disk, cos_half, blend, axis = (np.asarray(a) for a in arrays)
-    active = (count > 0) & ((disk != 0) | (cos_half >= -1))
-    table = None
+    soft, cone = disk != 0, cos_half >= -1
+    active = (count > 0) & (soft | cone)
+    out = None
     if active.any():
         n = int((first + count)[active].max())
-        table = np.zeros((n, _WIDTH), np.float32)
-        table[:, 2] = -2.0
-        owner = np.repeat(np.flatnonzero(active), count[active])            # sphere of each owned light
+        owned = np.zeros(n, bool)
+        k = np.repeat(np.flatnonzero(active), count[active])                # the sphere of each owned light
         rows = np.concatenate([np.arange(f, f + c) for f, c in zip(first[active], count[active])])
-        table[rows, 0] = radius[owner]
-        table[rows, 1] = disk[owner] != 0
-        table[rows, 2] = cos_half[owner]
-        table[rows, 3] = blend[owner]
-        table[rows, 4:7] = axis[owner]
+        owned[rows] = True
+        soft_r = spot = None
+        if soft[active].any():
+            soft_r = np.zeros(n + 1, np.float32)
+            soft_r[rows] = np.where(soft[k], radius[k], 0)
+        if cone[active].any():
+            spot = np.zeros((n + 1, 8), np.float32)
+            spot[:, 0] = -2.0
+            spot[:, 1] = 1.0
+            ks, rs = k[cone[k]], rows[cone[k]]
+            spot[rs, 0] = cos_half[ks]
+            smooth = (1 - cos_half[ks].astype(np.float32)) * blend[ks].astype(np.float32)
+            spot[rs, 1] = np.where(smooth > 0, 1 / np.maximum(smooth, 1e-30), HARD)
+            spot[rs, 2:5] = axis[ks]
+        out = FactorTable(soft_r, spot, owned)
     if len(_TABLES) > 8:
         _TABLES.clear()
-    _TABLES[id(arrays[0])] = (arrays, table)
-    return table
+    _TABLES[id(arrays[0])] = (arrays, out)
+    return out
 
 
 def apply_factors(g, wx, wy, wz, dist, cos_l, lights, light_idx) -> None:
     """g (R,) float32 *= soft * spot (module docstring) for the pairs whose
     oriented light light_idx (R,) belongs to a sphere with a factor; wx, wy,
     wz (R,) the unit direction x -> y, dist (R,) |y - x|, cos_l (R,) the
-    emitter cosine (>= 0; g is already 0 where it was clamped)."""
-    table = factor_table(lights)
-    if table is None or not light_idx.size:
+    emitter cosine (>= 0; g is already 0 where it was clamped). Every pair
+    of the block at once (rows without a factor give exactly 1)."""
+    ft = factor_table(lights)
+    if ft is None or not light_idx.size:
         return
-    sel = np.flatnonzero(light_idx < table.shape[0])
-    if not sel.size:
-        return
-    rows = np.take(table, np.take(light_idx, sel), axis=0)
-    keep = rows[:, 0] > 0
-    if not keep.all():
-        sel, rows = sel[keep], rows[keep]
-        if not sel.size:
-            return
-    f = np.ones(sel.size, np.float32)
-    soft = rows[:, 1] > 0
-    if soft.any():
-        r = rows[soft, 0]
-        d = np.take(dist, sel[soft])
+    idx = np.minimum(light_idx, ft.n)      # later lights (emitters, VPLs): the neutral row
+    if ft.soft_r is not None:
+        r = np.take(ft.soft_r, idx)
+        r2 = r * r
         # d_c^2 = |y - x|^2 + 2 r |y - x| cos_l + r^2 (c = y - r n_y)
-        dc2 = d * d + 2 * r * d * np.take(cos_l, sel[soft]) + r * r
+        t = r * dist
+        t *= cos_l
+        t += t
+        dc2 = dist * dist
+        dc2 += t
+        dc2 += r2
+        dc2 += EPS
         # soft = d_c^2 / (d_c^2 + r^2)
-        f[soft] = dc2 / (dc2 + r * r)
-    spot = rows[:, 2] >= -1
-    if spot.any():
-        from .shading import spot_factor
-        s = sel[spot]
+        r2 += dc2
+        np.divide(dc2, r2, out=dc2)
+        g *= dc2
+    if ft.spot is not None:
+        rows = np.take(ft.spot, idx, axis=0).T.copy()     # (8, R): contiguous columns
         # cos_axis = dot(x - y, axis) / |x - y| = -dot(wi, axis)
-        cos_axis = -(np.take(wx, s) * rows[spot, 4] + np.take(wy, s) * rows[spot, 5]
-                     + np.take(wz, s) * rows[spot, 6])
-        f[spot] *= spot_factor(cos_axis.astype(np.float32), rows[spot, 2].copy(), rows[spot, 3].copy())
-    g[sel] *= f
+        c = wx * rows[2]
+        c += wy * rows[3]
+        c += wz * rows[4]
+        np.negative(c, out=c)
+        # spot = smoothstep((cos_axis - cos_half) / ((1 - cos_half) blend)) (Cycles' spot_light_attenuation)
+        c -= rows[0]
+        c *= rows[1]
+        np.clip(c, 0, 1, out=c)
+        spot = c * c
+        c *= -2
+        c += 3
+        spot *= c
+        g *= spot
 
 
 def light_factors(lights, light_idx, direction) -> np.ndarray | None:
@@ -120,20 +156,13 @@ def light_factors(lights, light_idx, direction) -> np.ndarray | None:
     light leaving them along unit direction (R,3) (instant radiosity's
     particles; Soft Falloff depends on the receiver and is left out), or
     None when none has one."""
-    table = factor_table(lights)
-    if table is None or not light_idx.size:
+    ft = factor_table(lights)
+    if ft is None or ft.spot is None or not light_idx.size:
         return None
-    out = np.ones(light_idx.size)
-    sel = np.flatnonzero(light_idx < table.shape[0])
-    rows = np.take(table, np.take(light_idx, sel), axis=0)
-    spot = (rows[:, 0] > 0) & (rows[:, 2] >= -1)
-    if not spot.any():
-        return None
-    from .shading import spot_factor
-    s = sel[spot]
-    cos_axis = np.sum(direction[s] * rows[spot, 4:7], axis=1).astype(np.float32)
-    out[s] = spot_factor(cos_axis, rows[spot, 2].copy(), rows[spot, 3].copy())
-    return out
+    rows = np.take(ft.spot, np.minimum(light_idx, ft.n), axis=0).astype(np.float64)
+    # smoothstep((dot(direction, axis) - cos_half) * 1 / ((1 - cos_half) blend))
+    u = np.clip((np.sum(direction * rows[:, 2:5], axis=1) - rows[:, 0]) * rows[:, 1], 0, 1)
+    return u * u * (3 - 2 * u)
 
 
 def node_has_factor(forest, lights) -> np.ndarray | None:
@@ -141,11 +170,11 @@ def node_has_factor(forest, lights) -> np.ndarray | None:
     factor (its lower bound must be 0), or None when none has. Vectorised:
     the leaves' flags, then OR over the children, one numpy pass per tree
     level until nothing changes."""
-    table = factor_table(lights)
-    if table is None:
+    ft = factor_table(lights)
+    if ft is None:
         return None
     from .scene import LIGHT_KINDS
-    owned = table[:, 0] > 0
+    owned = ft.owned
     oriented = forest.kind == LIGHT_KINDS.index("oriented")
     flag = np.zeros(forest.rep.shape[0], bool)
     leaf = np.flatnonzero(forest.leaf & oriented)

@@ -172,3 +172,29 @@ def test_sphere_ranges_are_validated_and_saved(tmp_path):
         dataclasses.replace(scene, sphere_first=np.int32([0, 1500])).validate()
     old = dataclasses.replace(scene, sphere_first=None, sphere_count=None).validate()
     np.testing.assert_array_equal(old.sphere_count, [0, 0])     # absent: no factor
+
+
+def test_nodes_over_factor_lights_get_no_lower_bound():
+    """De Bodt & Dutre's lower bound of a soft sphere light's leaf (the
+    sphere's value, no factor) exceeds its shaded M*G near the light (so it
+    must not be used), and FullVisibility gives those nodes none; the other
+    oriented lights' leaves keep theirs."""
+    from lightcuts_core.fullvisibility import FullVisibility
+    from lightcuts_core.lightforest import LightForest
+    from lightcuts_core.lowerbounds import lower_bound_mg
+    scene = _scene_with_spheres()
+    forest = LightForest.build(scene, seed=0)
+    oriented = forest.kind == 1
+    leaves = np.flatnonzero(forest.leaf & oriented)
+    soft = leaves[forest.rep[leaves] < 1024]                    # the soft sphere's lights
+    own = leaves[forest.rep[leaves] >= 2048]                    # tiny_scene's own oriented light
+    points = _floor_points([(0.9, 1.2)], z=0.0)                 # right below the soft sphere
+    pt = np.zeros(soft.size, np.int64)
+    lb = lower_bound_mg("oriented", points, pt, forest.bbox_min[soft], forest.bbox_max[soft],
+                        forest.cone_axis[soft], forest.cone_cos[soft])
+    mg, _, _ = eval_mg("oriented", points, pt, scene, forest.rep[soft])
+    assert (lb[:, 0] > mg[:, 0] * 1.2).any()                   # the factor ~ 0.75 here
+    fv = FullVisibility(scene, forest, 1e-4)
+    assert fv.sphere_nodes[soft].all() and not fv.sphere_nodes[own].any()
+    errors = fv.lower_errors(forest, points, pt, soft)
+    assert not errors.any()
