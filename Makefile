@@ -6,7 +6,7 @@ STAMP := $(VENV)/.deps-stamp
 OUT := out
 
 .PHONY: venv test render render-core bench bench-extensions bench-bounds bench-indirect bench-workers \
-	bench-shafts bench-visgrid bench-lighttree bench-cycles bench-gi bench-export bench-viewport bench-preview bench-dof bench-lightsets bench-textures bench-specular bench-interior bench-cluster extension cluster check-images test-matrix clean
+	bench-shafts bench-visgrid bench-lighttree bench-cycles bench-gi bench-export bench-viewport bench-preview bench-dof bench-lightsets bench-textures bench-specular bench-interior bench-cluster bench-city extension cluster check-images test-matrix clean
 
 venv: $(STAMP)
 
@@ -95,6 +95,10 @@ bench-specular: $(STAMP)         # specular paths' cost per secondary point (cor
 
 bench-interior: $(STAMP)         # the textured interior against Cycles, 320x240 and 640x480 (bpy; long)
 	$(PY) tools/bench/bench_interior.py
+
+bench-city: $(STAMP)             # the night city (2.46M triangles, 146k lights): memory of parent and workers (bpy; long)
+	$(PY) -m tools.bench.city --workdir /tmp/lc-city --scale 0.25 --max-cut 100 --full-frame-max-cut 16
+	$(PY) -m tools.bench.city --buffers --buffers-spp 1,4
 
 # The add-on's smoke test on bpy 4.2, 4.5, 5.0 and the newest 5.x, each in its
 # own .venv-bpy-X/ (large installs; not part of `make test`, CI does not run it).
