@@ -161,7 +161,11 @@ def pickle_setup(setup: WorkerSetup, shared: bool | None = None):
             try:
                 packed = shared_arrays.SharedPickle(setup)
                 return ("setup", packed.payload), packed
-            except OSError:   # no room in /dev/shm, no shared memory: a copy per worker
+            except Exception:   # noqa: BLE001
+                # No room in /dev/shm, no shared memory here, a resource
+                # tracker that cannot start (an embedding application):
+                # a copy per worker. (A set-up that cannot be pickled fails
+                # again below, as a WorkerError.)
                 pass
         return ("setup", pickle.dumps(setup, protocol=pickle.HIGHEST_PROTOCOL)), None
     except (pickle.PicklingError, TypeError, AttributeError) as exc:

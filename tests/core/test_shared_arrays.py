@@ -141,3 +141,21 @@ def test_a_textured_scene_on_shared_arrays_gives_the_image_of_threads(monkeypatc
     threads = Renderer(scene, threads=2).render(RenderSettings(processes=False, **kw))
     assert procs.stats.workers == "2 processes" and not procs.warnings
     _assert_same(procs, threads)
+
+
+def test_shared_memory_that_fails_otherwise_falls_back_to_copies(scene, monkeypatch):
+    """Any failure to make the block (here the resource tracker of an
+    embedding application that cannot start): copies, the render in
+    processes, no warning; a set-up that cannot be pickled still says so."""
+    def broken(*args, **kwargs):
+        raise RuntimeError("resource tracker could not start")
+
+    monkeypatch.setattr(shared_arrays, "SharedPickle", broken)
+    message, packed = workers.pickle_setup(_setup(scene))
+    assert packed is None and pickle.loads(message[1]).scene.n_triangles == scene.n_triangles
+    procs = Renderer(scene, threads=2).render(_settings("block_cuts", threads=2))
+    assert procs.stats.workers == "2 processes" and not procs.warnings
+    unpicklable = _setup(scene)
+    unpicklable.refiner = lambda: None
+    with pytest.raises(workers.WorkerError, match="cannot be sent"):
+        workers.pickle_setup(unpicklable)
