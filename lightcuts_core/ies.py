@@ -163,7 +163,8 @@ def parse_ies(text: str) -> IESProfile:
     pos += 13
     n_v, n_h, ptype = int(head[3]), int(head[4]), int(head[5])
     if ptype != TYPE_C:
-        raise IESError(f"photometric type {ptype} is not supported (only type C, 1)")
+        letter = {2: " (type B)", 3: " (type A)"}.get(ptype, "")
+        raise IESError(f"photometric type {ptype}{letter} is not supported (only type C, 1)")
     if not (1 <= n_v <= MAX_ANGLES and 1 <= n_h <= MAX_ANGLES) or n_v * n_h > MAX_VALUES:
         raise IESError(f"{n_v} vertical x {n_h} horizontal angles: expected 1-{MAX_ANGLES} each, "
                        f"at most {MAX_VALUES} values")

@@ -15,7 +15,7 @@ object and adds to no light group):
 | ``light_set_group`` | (S,) int32 | its light group, an index into ``light_group_names``; -1: none |
 | ``light_set_receivers`` | (S,O) bool | the objects its lights light (light linking) |
 | ``light_set_blockers`` | (S,O) bool | the objects that block its shadow rays (shadow linking) |
-| ``object_visibility`` | (O,) int32 | ``OBJECT_CAMERA``: camera rays see it; ``OBJECT_SHADOW``: it blocks shadow rays; ``OBJECT_HOLDOUT``: a holdout; ``OBJECT_CATCHER``: a shadow catcher (shadow_catcher.py) |
+| ``object_visibility`` | (O,) int32 | ``OBJECT_CAMERA``: camera rays see it; ``OBJECT_SHADOW``: it blocks shadow rays; ``OBJECT_HOLDOUT``: a holdout; ``OBJECT_CATCHER``: a shadow catcher (shadow_catcher.py); ``OBJECT_NO_GLOSSY`` / ``OBJECT_NO_TRANSMISSION``: glossy (mirror) / transmission (refracted) rays do not see it (set = hidden, so files without the bits see it) |
 | ``light_group_names`` | tuple of G str | the light groups (their passes: ``RenderResult.light_groups``) |
 | ``world_light_group`` | int | the group whose pass holds the world background the camera sees (-1: none) |
 
@@ -44,6 +44,11 @@ reference (reference.py) and both cut refinements follow them alike and
 - **Camera**: camera rays, and their straight continuations through alpha,
   pass through objects without ``OBJECT_CAMERA`` (specular.py); reflected
   and refracted rays still see them, and they still cast shadows.
+- **Glossy / Transmission** (an object's Ray Visibility): glossy rays
+  (mirror and dielectric reflections, the glossy bounce) pass through
+  objects with ``OBJECT_NO_GLOSSY``, refracted rays through those with
+  ``OBJECT_NO_TRANSMISSION``, and so do their straight continuations
+  (``glossy_mask``, ``transmission_mask``; specular._retrace_by_kind).
 - **Holdout** (Cycles' object holdout): a camera ray (or its straight
   continuation through alpha) that meets a holdout object ends there and
   leaves the pixel transparent: radiance 0 and alpha 0 for its share (the
@@ -85,6 +90,7 @@ SET_SHADOW = 1
 SET_NO_DIFFUSE, SET_NO_GLOSSY = 2, 4
 SET_LOBES = SET_NO_DIFFUSE | SET_NO_GLOSSY
 OBJECT_CAMERA, OBJECT_SHADOW, OBJECT_HOLDOUT, OBJECT_CATCHER = 1, 2, 4, 8
+OBJECT_NO_GLOSSY, OBJECT_NO_TRANSMISSION = 16, 32
 
 # Scene fields (name -> dtype) of the light sets, None when absent
 SET_ARRAYS = {"light_set_omni": np.int32, "light_set_oriented": np.int32, "light_set_directional": np.int32,
@@ -154,6 +160,8 @@ class LightSets:
     camera_mask  (T,) bool triangles camera rays see, or None (all).
     holdout_mask (T,) bool triangles of holdout objects, or None (none).
     catcher_mask (T,) bool triangles of shadow-catcher objects, or None (none).
+    glossy_mask, transmission_mask (T,) bool triangles glossy / refracted
+                 rays see, or None (all).
     """
 
     set_of: dict
@@ -166,6 +174,8 @@ class LightSets:
     lobes: np.ndarray | None = None
     holdout_mask: np.ndarray | None = None
     catcher_mask: np.ndarray | None = None
+    glossy_mask: np.ndarray | None = None
+    transmission_mask: np.ndarray | None = None
 
     @property
     def n_sets(self) -> int:
@@ -252,9 +262,11 @@ class LightSets:
         holdout = (vis & OBJECT_HOLDOUT) != 0
         # (a holdout is no catcher: Cycles' kernel_shadow_catcher_is_path_split_bounce)
         catcher = ((vis & OBJECT_CATCHER) != 0) & ~holdout
+        seen = {bit: (vis & bit) == 0 for bit in (OBJECT_NO_GLOSSY, OBJECT_NO_TRANSMISSION)}
         return cls(set_of, receives, shadow_class, masks, group, camera_mask, len(scene.light_group_names),
                    lobes if lobes.any() else None, holdout[tri_object] if holdout.any() else None,
-                   catcher[tri_object] if catcher.any() else None)
+                   catcher[tri_object] if catcher.any() else None,
+                   *(None if v.all() else v[tri_object] for v in seen.values()))
 
     # -- the per-point mask ------------------------------------------------
     def receiving(self, points, pt, sets) -> np.ndarray | None:

@@ -349,8 +349,13 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
     catcher_parts = []
     catcher_weight = np.zeros(n_samples) if catcher is not None else None
     catcher_background = np.zeros((n_samples, 3)) if catcher is not None else None
+    # (objects glossy / transmission rays do not see: lightsets.OBJECT_NO_GLOSSY, _NO_TRANSMISSION)
+    kind_tracers = {} if rules is None else {k: subset_tracer(tracer, m) for k, m in (
+        (AREA_GLOSSY, rules.glossy_mask), (AREA_TRANSMISSION, rules.transmission_mask)) if m is not None}
     while sample.size:
         hits = _intersect(tracer, camera_tracer, org, dirn, straight)
+        if kind_tracers:
+            _retrace_by_kind(hits, kind_tracers, org, dirn, kind, straight)
         if not camera:
             rays += sample.size
         if camera:
@@ -469,6 +474,19 @@ def _intersect(tracer, camera_tracer, org, dirn, straight):
     for name in ("tri", "t", "u", "v"):
         getattr(hits, name)[s] = getattr(cam, name)
     return hits
+
+
+def _retrace_by_kind(hits, kind_tracers: dict, org, dirn, kind, straight) -> None:
+    """The hits of the rays of each kind in ``kind_tracers`` (AREA_GLOSSY,
+    AREA_TRANSMISSION -> a tracer of the triangles those rays see), traced
+    again through it in place (kind (R,) the rays' AREA_* kind; camera and
+    straight rays are _intersect's)."""
+    for ray_kind, sub in kind_tracers.items():
+        r = np.flatnonzero((kind == ray_kind) & ~straight)
+        if r.size:
+            again = sub.intersect(org[r], dirn[r])
+            for name in ("tri", "t", "u", "v"):
+                getattr(hits, name)[r] = getattr(again, name)
 
 
 def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverage, beta, direction, limits,

@@ -140,7 +140,10 @@ class _Evaluator:
             if node.mode == "INTERNAL":
                 if node.ies is None:
                     raise IESError("no text block chosen")
-                profile = parse_ies(node.ies.as_string())
+                try:
+                    profile = parse_ies(node.ies.as_string())
+                except IESError as exc:   # (name the text block, as load_ies names the file)
+                    raise IESError(f"text '{node.ies.name}': {exc}") from None
             else:
                 import bpy
                 profile = load_ies(bpy.path.abspath(node.filepath))

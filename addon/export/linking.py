@@ -11,6 +11,8 @@
 - an object's **Ray Visibility > Camera** off: camera rays (and their
   straight continuations through alpha) pass through it, it still casts
   shadows and is seen in mirrors; **Shadow** off: it blocks no shadow ray;
+  **Glossy** / **Transmission** off: reflected / refracted rays pass
+  through it;
 - **light linking** (``light_linking.receiver_collection``) and **shadow
   linking** (``blocker_collection``): the objects a light lights / that
   block its shadow rays. Each object or child collection of the collection
@@ -108,12 +110,15 @@ def light_key(ob) -> LightKey:
 def object_flags(ob, holdout_names=frozenset()) -> int:
     """lightsets.OBJECT_* bits of a geometry object's Ray Visibility and
     Holdout (its own, or its name in ``holdout_names``: holdout_objects)."""
-    from lightcuts_core.lightsets import OBJECT_CAMERA, OBJECT_CATCHER, OBJECT_HOLDOUT, OBJECT_SHADOW
+    from lightcuts_core.lightsets import (OBJECT_CAMERA, OBJECT_CATCHER, OBJECT_HOLDOUT, OBJECT_NO_GLOSSY,
+                                          OBJECT_NO_TRANSMISSION, OBJECT_SHADOW)
     ob = getattr(ob, "original", None) or ob
     return ((OBJECT_CAMERA if getattr(ob, "visible_camera", True) else 0)
             | (OBJECT_SHADOW if getattr(ob, "visible_shadow", True) else 0)
             | (OBJECT_HOLDOUT if getattr(ob, "is_holdout", False) or ob.name in holdout_names else 0)
-            | (OBJECT_CATCHER if getattr(ob, "is_shadow_catcher", False) else 0))
+            | (OBJECT_CATCHER if getattr(ob, "is_shadow_catcher", False) else 0)
+            | (0 if getattr(ob, "visible_glossy", True) else OBJECT_NO_GLOSSY)
+            | (0 if getattr(ob, "visible_transmission", True) else OBJECT_NO_TRANSMISSION))
 
 
 def holdout_objects(view_layer) -> frozenset:

@@ -20,9 +20,9 @@ change a Cycles render are named:
   Catcher, of objects and collections, light and
   shadow linking and light groups of lights and emissive objects are
   honoured: linking.py; with indirect light on, a light's linking applies
-  to its direct light only), Ray Visibility (Glossy / Transmission / Volume Scatter
+  to its direct light only), Ray Visibility (Volume Scatter
   off; Diffuse off with indirect light on, as diffuse rays exist only then;
-  Camera and Shadow are honoured), hair particle systems; lights: Ray
+  Camera, Shadow, Glossy and Transmission are honoured), hair particle systems; lights: Ray
   Visibility Volume Scatter off (Camera, Diffuse, Glossy and Transmission
   are honoured: the shapes of area lights and of point and spot lights of
   radius > 0 are drawn for the rays that see them, Diffuse and Glossy off
@@ -71,9 +71,8 @@ UNSUPPORTED_CYCLES_PASSES = (
 
 # Object Ray Visibility flags whose "off" Lightcuts does not honour, with what
 # happens instead. Diffuse only matters with indirect light (see below).
+# (Glossy and Transmission off are honoured: lightcuts_core.lightsets)
 _GEOMETRY_VISIBILITY = (
-    ("visible_glossy", "Glossy", "reflections see it"),
-    ("visible_transmission", "Transmission", "refractions see it"),
     ("visible_volume_scatter", "Volume Scatter", "it is rendered as usual"),
 )
 _LIGHT_VISIBILITY = (

@@ -99,3 +99,50 @@ def test_ies_elsewhere_is_named(addon):
     tex.filepath = "//no_such_profile.ies"                # a missing file: named, rendered uniform
     arrays, warnings = check_units.lights_mod.export_lights(bpy.context.evaluated_depsgraph_get(), 256, 0)
     assert any("PointIES" in w and "no_such_profile.ies" in w for w in warnings), warnings
+
+
+TYPE_B = ("IESNA:LM-63-2002\n[TEST] type B\nTILT=NONE\n1 1000 1 2 1 2 2 0 0 0\n1.0 1.0 10\n0 90\n0\n"
+          "100 50\n")
+
+
+@pytest.mark.parametrize("where", ("file", "text"))
+def test_type_b_profile_is_named_with_its_light_and_file(addon, tmp_path, where):
+    """A type B profile (only type C is read) as the external file or the
+    internal text of the IES node: a warning names the light, the node,
+    the file (or text block) and the type; the light shines uniformly."""
+    ies_scenes.build("external")
+    tex = bpy.data.objects["PointIES"].data.node_tree.nodes["Profile"]
+    if where == "file":
+        path = tmp_path / "type_b.ies"
+        path.write_text(TYPE_B)
+        tex.mode, tex.filepath = "EXTERNAL", str(path)
+        name = "type_b.ies"
+    else:
+        text = bpy.data.texts.new("TypeB")
+        text.from_string(TYPE_B)
+        tex.mode, tex.ies = "INTERNAL", text
+        name = "'TypeB'"
+    arrays, warnings = check_units.lights_mod.export_lights(bpy.context.evaluated_depsgraph_get(), 256, 0)
+    hits = [w for w in warnings if "PointIES" in w and "Profile" in w and name in w and "type B" in w]
+    assert len(hits) == 1, warnings
+    assert arrays.get("ies_omni") is None
+
+
+def test_ies_on_an_area_light_is_named(addon):
+    """An IES Texture on an area light's Emission Strength: named with the
+    light and the node, the light rendered without it."""
+    ies_scenes.build("external")
+    src = bpy.data.objects["PointIES"].data
+    area = bpy.data.lights.new("AreaIES", "AREA")
+    area.use_nodes = True
+    tree = area.node_tree
+    em = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeEmission")
+    tex = tree.nodes.new("ShaderNodeTexIES")
+    tex.name = "AreaProfile"
+    tex.mode, tex.filepath = "EXTERNAL", src.node_tree.nodes["Profile"].filepath
+    tree.links.new(tex.outputs["Fac"], em.inputs["Strength"])
+    ob = bpy.data.objects.new("AreaIES", area)
+    ob.location = (0.5, 0.5, 2.0)
+    bpy.context.scene.collection.objects.link(ob)
+    arrays, warnings = check_units.lights_mod.export_lights(bpy.context.evaluated_depsgraph_get(), 256, 0)
+    assert any("AreaIES" in w and "AreaProfile" in w and "IES" in w for w in warnings), warnings

@@ -47,11 +47,6 @@ def _set_volume_visibility(scene):
     return ("Box", "Volume Scatter")
 
 
-def _set_glossy_visibility(scene):
-    bpy.data.objects["Floor"].visible_glossy = False
-    return ("Floor", "Glossy")
-
-
 def _set_light_diffuse_visibility(scene):
     # (honoured for direct light; with indirect light on, named)
     scene.lightcuts.use_indirect = True
@@ -167,7 +162,7 @@ def _set_pass_vector(scene):
 KINDS = {f.__name__[5:]: f for f in (
     _set_catcher_motion, _set_catcher_indirect, _set_linking_indirect, _set_volume_visibility,
     _set_principled_anisotropic, _set_principled_diffuse_roughness,
-    _set_glossy_visibility, _set_light_diffuse_visibility,
+    _set_light_diffuse_visibility,
     _set_diffuse_visibility_indirect, _set_object_light_group, _set_view_layer_light_groups, _set_rolling_shutter,
     _set_dof_ratio, _set_collection_indirect_only, _set_volume_material, _set_world_volume,
     _set_displacement, _set_hair, _set_volume_object, _set_pass_vector)}
@@ -187,6 +182,8 @@ def test_honoured_settings_give_no_warning(empty_scene):
     box, light = bpy.data.objects["Box"], bpy.data.objects["Light"]
     box.visible_camera = False
     box.visible_shadow = False
+    box.visible_glossy = False                   # (reflections / refractions pass through it)
+    bpy.data.objects["Floor"].visible_transmission = False
     light.visible_shadow = False
     light.visible_diffuse = False
     light.visible_glossy = False

@@ -563,3 +563,43 @@ def test_glossy_rays_of_a_region_are_the_frames():
         renderer.close()
     np.testing.assert_array_equal(part.radiance[20:30, 5:25], full.radiance[20:30, 5:25])
     assert not np.array_equal(other.radiance, full.radiance)
+
+
+def test_an_object_hidden_from_glossy_rays_is_gone_from_the_mirror():
+    """The card with Ray Visibility > Glossy off (lightsets.OBJECT_NO_GLOSSY):
+    the mirror shows 0.8 x what the mirrored camera sees of the scene whose
+    card the camera does not see (its shadow stays in both); the camera
+    still sees the card itself."""
+    from lightcuts_core import lightsets
+    eye, target = np.array([1.0, 0.0, 1.5]), np.array([0.0, 0.3, 1.3])
+    mirror_mat = dict(specular=0.8, exponent=MIRROR_EXPONENT * 2)
+    big_mirror = (quad((0, 0, 1.5), (0, 6, 0), (0, 0, 3)), 3)
+
+    def objects(scene, card_flags):
+        obj = np.zeros(scene.n_triangles, np.int32)
+        obj[4:6] = 1                                   # (the card's two triangles)
+        scene.tri_object, scene.object_names = obj, ("rest", "card")
+        scene.object_pass_index = np.array([0, 0], np.int32)
+        scene.object_visibility = np.array([3, card_flags], np.int32)
+        return scene.validate()
+
+    hidden = objects(make_scene(_content() + [big_mirror], CONTENT_MATS + [mirror_mat], look_at(eye, target),
+                                **CONTENT_LIGHTS), 3 | lightsets.OBJECT_NO_GLOSSY)
+    plain = make_scene(_content() + [big_mirror], CONTENT_MATS + [mirror_mat], look_at(eye, target),
+                       **CONTENT_LIGHTS)
+    flip = np.diag([-1.0, 1, 1, 1])
+    without = objects(make_scene(_content(), CONTENT_MATS, flip @ look_at(eye, target), **CONTENT_LIGHTS),
+                      lightsets.OBJECT_SHADOW)
+    a, p, b = render(hidden), render(plain), render(without)
+    seen = (b.alpha > 0) & (a.alpha > 0)
+    assert seen.sum() > 0.6 * W * H
+    close = np.isclose(a.radiance[seen], 0.8 * b.radiance[seen], rtol=1e-3, atol=1e-6).all(-1)
+    assert close.mean() > 0.99, close.mean()
+    changed = np.abs(a.radiance - p.radiance).max(-1) > 1e-3     # (the card's image in the mirror)
+    assert changed.sum() > 10
+    # the straight view of the card: a camera over the mirror's side sees it
+    cam = look_at(np.array([5.0, -3.0, 1.5]), np.array([3.0, 0.5, 0.8]))
+    direct = [make_scene(_content() + [big_mirror], CONTENT_MATS + [mirror_mat], cam, **CONTENT_LIGHTS)
+              for _ in range(2)]
+    objects(direct[0], 3 | lightsets.OBJECT_NO_GLOSSY)
+    np.testing.assert_allclose(render(direct[0]).radiance, render(direct[1]).radiance, rtol=1e-5, atol=1e-7)
