@@ -18,6 +18,8 @@
   block its shadow rays. Each object or child collection of the collection
   is Included or Excluded (its link state); with any Included, only those
   (less the Excluded ones) take part, else every object but the Excluded;
+- a collection's **Indirect Only** (the view layer's toggle): its objects
+  are not seen by camera rays (Cycles clears their camera visibility);
 - an object's **Holdout** (Object > Visibility) or its collection's (the
   view layer's Holdout toggle): it leaves its pixels transparent (alpha 0,
   black), as Cycles;
@@ -107,13 +109,18 @@ def light_key(ob) -> LightKey:
                     bool(getattr(ob, "visible_diffuse", True)), bool(getattr(ob, "visible_glossy", True)))
 
 
-def object_flags(ob, holdout_names=frozenset()) -> int:
+def object_flags(ob, holdout_names=frozenset(), indirect_only_names=frozenset()) -> int:
     """lightsets.OBJECT_* bits of a geometry object's Ray Visibility and
-    Holdout (its own, or its name in ``holdout_names``: holdout_objects)."""
+    Holdout (its own, or its name in ``holdout_names``: holdout_objects).
+    In a collection set to Indirect Only (its name in
+    ``indirect_only_names``) camera rays do not see it: Cycles 5.0.1 clears
+    its camera visibility (blender/object.cpp), measured: the matched scene
+    with BoxA Indirect Only equals BoxA with Camera off, pixel for pixel."""
     from lightcuts_core.lightsets import (OBJECT_CAMERA, OBJECT_CATCHER, OBJECT_HOLDOUT, OBJECT_NO_GLOSSY,
                                           OBJECT_NO_TRANSMISSION, OBJECT_SHADOW)
     ob = getattr(ob, "original", None) or ob
-    return ((OBJECT_CAMERA if getattr(ob, "visible_camera", True) else 0)
+    camera = getattr(ob, "visible_camera", True) and ob.name not in indirect_only_names
+    return ((OBJECT_CAMERA if camera else 0)
             | (OBJECT_SHADOW if getattr(ob, "visible_shadow", True) else 0)
             | (OBJECT_HOLDOUT if getattr(ob, "is_holdout", False) or ob.name in holdout_names else 0)
             | (OBJECT_CATCHER if getattr(ob, "is_shadow_catcher", False) else 0)
@@ -121,16 +128,16 @@ def object_flags(ob, holdout_names=frozenset()) -> int:
             | (0 if getattr(ob, "visible_transmission", True) else OBJECT_NO_TRANSMISSION))
 
 
-def holdout_objects(view_layer) -> frozenset:
+def holdout_objects(view_layer, flag: str = "holdout") -> frozenset:
     """Names of the objects in the view layer's collections set to Holdout
-    (not excluded)."""
+    (not excluded), or to ``flag`` ("indirect_only": Indirect Only)."""
     names = set()
 
     def walk(layer_collection, held):
         for child in layer_collection.children:
             if child.exclude:
                 continue
-            h = held or child.holdout
+            h = held or getattr(child, flag, False)
             if h:
                 names.update(ob.name for ob in child.collection.objects)
             walk(child, h)
@@ -212,8 +219,9 @@ def set_inputs(depsgraph) -> SetInputs:
                           diffuse=bool(getattr(vis, "diffuse", True)), glossy=bool(getattr(vis, "glossy", True)))
                  if world is not None else PLAIN)
     held = holdout_objects(depsgraph.view_layer)
+    indirect_only = holdout_objects(depsgraph.view_layer, "indirect_only")
     geometry = [ob for ob in depsgraph.objects if ob.type in GEOMETRY_TYPES]
-    flags = {ob.name: object_flags(ob, held) for ob in geometry}
+    flags = {ob.name: object_flags(ob, held, indirect_only) for ob in geometry}
     keys = {ob.name: geometry_key(ob) for ob in geometry}
     groups = tuple(g.name for g in getattr(depsgraph.view_layer, "lightgroups", ()))
     return SetInputs(world_key, flags, groups, {n: k for n, k in keys.items() if k != PLAIN})

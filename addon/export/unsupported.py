@@ -12,8 +12,8 @@ change a Cycles render are named:
   object whose Deformation Blur off it cannot honour): the Rolling Shutter.
 - view layer: light groups with indirect light on (their passes hold direct
   light only), and Blender passes switched on that the engine
-  does not produce (the passes it writes are listed in ``passes.py``);
-  collections set to Indirect Only.
+  does not produce (the passes it writes are listed in ``passes.py``).
+  (Collections set to Indirect Only are honoured: linking.py.)
 - objects: Shadow Catcher under motion blur (the catcher is rendered as a
   normal object) or with indirect light on (its unshadowed light holds the
   VPLs of the whole scene; lightcuts_core.shadow_catcher), (Holdout, Shadow
@@ -129,16 +129,8 @@ def _view_layer_settings(view_layer, produced: set, warnings, indirect=False):
         if cycles is not None and getattr(cycles, prop, False) and label not in produced:
             warnings.append(f"View layer '{name}': the {label} pass is not produced by Lightcuts")
 
-    def walk(layer_collection):
-        for child in layer_collection.children:
-            if child.exclude:
-                continue
-            if child.indirect_only:
-                warnings.append(f"Collection '{child.name}': Indirect Only is not supported; its objects "
-                                "render as usual")
-            walk(child)
-
-    walk(view_layer.layer_collection)
+    # (collections set to Indirect Only are honoured: export/linking.py, the
+    # camera does not see their objects, as Cycles)
 
 
 def _object_settings(ob, indirect: bool, warnings, motion: bool = False):

@@ -102,13 +102,6 @@ def _set_dof_ratio(scene):
     return ("Camera", "aperture ratio")
 
 
-def _set_collection_indirect_only(scene):
-    # (a collection's Holdout is honoured)
-    _collection(scene, "Masked", bpy.data.objects["Box"])
-    bpy.context.view_layer.layer_collection.children["Masked"].indirect_only = True
-    return ("Masked", "Indirect Only")
-
-
 def _set_volume_material(scene):
     mat = diffuse_material("Smoke")
     nodes = mat.node_tree.nodes
@@ -164,7 +157,7 @@ KINDS = {f.__name__[5:]: f for f in (
     _set_principled_anisotropic, _set_principled_diffuse_roughness,
     _set_light_diffuse_visibility,
     _set_diffuse_visibility_indirect, _set_object_light_group, _set_view_layer_light_groups, _set_rolling_shutter,
-    _set_dof_ratio, _set_collection_indirect_only, _set_volume_material, _set_world_volume,
+    _set_dof_ratio, _set_volume_material, _set_world_volume,
     _set_displacement, _set_hair, _set_volume_object, _set_pass_vector)}
 
 
@@ -202,6 +195,7 @@ def test_honoured_settings_give_no_warning(empty_scene):
     box.light_linking.receiver_collection = _collection(empty_scene, "BoxReceivers")
     _collection(empty_scene, "Masked", box)
     bpy.context.view_layer.layer_collection.children["Masked"].holdout = True
+    bpy.context.view_layer.layer_collection.children["Masked"].indirect_only = True   # (camera rays: linking.py)
     box.is_shadow_catcher = True                 # (lightcuts_core.shadow_catcher) and its pass
     bpy.context.view_layer.cycles.use_pass_shadow_catcher = True
     assert _warnings(empty_scene) == []
