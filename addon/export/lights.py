@@ -95,6 +95,7 @@ cannot give every light its minimum).
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 
@@ -211,6 +212,35 @@ def _sphere_shape(ob, light, position, radius, radiance, cone=None) -> dict:
     return dict(center=position, radius=radius, radiance=radiance,
                 disk=int(bool(getattr(light, "use_soft_falloff", True))), visibility=_seen_by(ob, light),
                 spot_axis=axis, spot_cos_half=cos_half, spot_blend=blend, first=0, count=0)
+
+
+_INSTANCED = re.compile(r"^Light '(?P<light>.*?)' \(instanced by '(?P<parent>.*?)'\): (?P<what>.*)$", re.S)
+
+
+def collapse_instance_warnings(warnings: list[str]) -> list[str]:
+    """One warning per light and message, however many instances share it
+    (a street lamp instanced 1,200 times said the same thing 1,200 times):
+    "Light 'Lamp' (instanced by 'Street.001' and 1,199 more): ...";
+    identical messages once; order of first appearance kept."""
+    groups: dict = {}     # (light, what) or the message -> [first parent, count]
+    order: list = []
+    for message in warnings:
+        m = _INSTANCED.match(message)
+        key = (m["light"], m["what"]) if m else message
+        if key not in groups:
+            groups[key] = [m["parent"] if m else None, 0]
+            order.append(key)
+        groups[key][1] += 1
+    out = []
+    for key in order:
+        parent, count = groups[key]
+        if parent is None:
+            out.append(key)
+        else:
+            light, what = key
+            more = f" and {count - 1:,} more" if count > 1 else ""
+            out.append(f"Light '{light}' (instanced by '{parent}'{more}): {what}")
+    return out
 
 
 def _seed_for(seed: int, index: int) -> int:
@@ -452,4 +482,4 @@ def export_lights(depsgraph, light_budget: int, seed: int):
         arrays["directional_direction"] = np.ascontiguousarray(np.concatenate([p[0] for p in parts]), np.float32)
         arrays["directional_irradiance"] = np.ascontiguousarray(np.concatenate([p[1] for p in parts]), np.float32)
     arrays["light_keys"] = list(keys)
-    return arrays, warnings
+    return arrays, collapse_instance_warnings(warnings)

@@ -279,3 +279,27 @@ def test_batch_of_unique_meshes_keeps_materials(empty_scene):
     assert record["export_stats"]["unique_meshes"] == 3
     names = [lc.mat_names[i] for i in lc.tri_material]
     assert {n: names.count(n) for n in set(names)} == {"Red": 4, "Green": 8, "Blue": 8, "Grey": 8}
+
+
+def test_an_instanced_lights_warning_is_given_once(empty_scene):
+    """A square spot in a collection instanced 5 times: one warning naming
+    the light, the first instance and how many more (not 5 copies)."""
+    scene = empty_scene
+    link(bpy.data.objects.new("Floor", grid_mesh("Floor", 2, 2, size=6.0)), scene)
+    spot = bpy.data.lights.new("SquareSpot", 'SPOT')
+    spot.use_square = True
+    spot.energy = 100.0
+    coll = bpy.data.collections.new("Lamps")
+    lamp = bpy.data.objects.new("Lamp", spot)
+    lamp.location = (0, 0, 2)
+    coll.objects.link(lamp)
+    for i in range(5):
+        empty = link(bpy.data.objects.new(f"Street{i}", None), scene)
+        empty.instance_type = 'COLLECTION'
+        empty.instance_collection = coll
+        empty.location = (i - 2.0, 0, 0)
+    add_camera(scene)
+    _, record = exported(scene)
+    square = [m for _, m in record["reports"] if "square spot" in m]
+    assert len(square) == 1, square
+    assert "Light 'Lamp' (instanced by 'Street" in square[0] and "and 4 more" in square[0], square[0]
