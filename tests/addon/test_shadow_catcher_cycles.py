@@ -123,3 +123,29 @@ def test_shadow_catcher_pass_matches_cycles(addon, tmp_path):
     assert err <= MEAN_REL_ERR
     assert box_err <= 0.02
     np.testing.assert_allclose(ratio[lit & (ref_matte[..., 3] < 0.02)], 1.0, atol=0.05)
+
+
+def test_opaque_film_darkens_the_world_behind_the_catcher_as_cycles(addon, tmp_path):
+    """The film opaque under a blue-grey world that lights the scene too:
+    Cycles writes the matte plus the world behind the catcher times (1 -
+    the approximate alpha), alpha 1; Lightcuts' Combined matches within 3%
+    mean over every pixel, and on the shadowed floor (luminance below 97%
+    of the world's) within 3%; the floor as a normal object is far off."""
+    ref = _reference("cycles_catcher_opaque.exr")
+    got = _render(catcher_scenes.build(opaque=True), tmp_path, "opaque")["Combined"]
+    np.testing.assert_array_equal(got[..., 3], 1.0)
+    y, yr = got[..., :3] @ LUMINANCE, ref[..., :3] @ LUMINANCE
+    every = yr > 0.01 * yr.mean()
+    world = np.array(catcher_scenes.WORLD) @ LUMINANCE
+    shadow = yr < 0.97 * world
+    shadow &= np.abs(ref[..., :3] / np.array(catcher_scenes.WORLD) - (ref[..., :3] @ LUMINANCE / world)[..., None]
+                     ).max(-1) < 0.01      # (the world's hue, darkened: floor pixels, no box)
+    scene = catcher_scenes.build(opaque=True)
+    bpy.data.objects["Floor"].is_shadow_catcher = False
+    plain = _render(scene, tmp_path, "opaque_plain")["Combined"][..., :3] @ LUMINANCE
+    err, err_shadow, err_plain = _rel(y, yr, every), _rel(y, yr, shadow), _rel(plain, yr, shadow)
+    print(f"opaque: mean |rel err| {100 * err:.2f}% over {every.sum()} px, the shadowed floor {100 * err_shadow:.2f}% "
+          f"over {shadow.sum()} px; the floor as a normal object {100 * err_plain:.1f}% there")
+    assert shadow.sum() > 100
+    assert err <= MEAN_REL_ERR and err_shadow <= MEAN_REL_ERR
+    assert err_plain > 3 * MEAN_REL_ERR

@@ -7,7 +7,9 @@ light, pixel-centre Gaussian 0.01 px filter), two seeds of N/2 samples
 averaged: tests/data/cycles_catcher.exr, Combined's RGBA in R, G, B, A
 (the approximate shadow catcher: the Shadow Catcher pass off), and
 tests/data/cycles_catcher_pass.exr with the pass on: Combined's RGBA and
-the Shadow Catcher pass's RGB in channels 4-6.
+the Shadow Catcher pass's RGB in channels 4-6, and
+tests/data/cycles_catcher_opaque.exr (the film opaque under a world:
+Combined's RGBA).
 """
 
 from __future__ import annotations
@@ -64,14 +66,14 @@ def _write(path, pixels, meta):
     os.replace(tmp, path)
 
 
-def render(samples, seed, pass_on, tmp):
-    scene = catcher_scenes.build(pass_on)
+def render(samples, seed, pass_on, tmp, opaque=False):
+    scene = catcher_scenes.build(pass_on, opaque)
     matched_scenes.cycles_settings(scene, samples, seed)
     settings = scene.render.image_settings
     settings.media_type = "MULTI_LAYER_IMAGE"
     settings.file_format = "OPEN_EXR_MULTILAYER"
     settings.color_depth = "32"
-    path = os.path.join(tmp, f"catcher_{int(pass_on)}_{seed}.exr")
+    path = os.path.join(tmp, f"catcher_{int(pass_on)}_{int(opaque)}_{seed}.exr")
     scene.render.filepath = path
     bpy.ops.render.render(write_still=True)
     return _read(path)
@@ -80,11 +82,16 @@ def render(samples, seed, pass_on, tmp):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=2048)
+    ap.add_argument("names", nargs="*", default=["cycles_catcher.exr", "cycles_catcher_pass.exr",
+                                                 "cycles_catcher_opaque.exr"])
     args = ap.parse_args(argv)
+    kinds = {"cycles_catcher.exr": (False, False), "cycles_catcher_pass.exr": (True, False),
+             "cycles_catcher_opaque.exr": (False, True)}
     with tempfile.TemporaryDirectory() as tmp:
-        for pass_on, name in ((False, "cycles_catcher.exr"), (True, "cycles_catcher_pass.exr")):
-            a = render(args.samples // 2, 1, pass_on, tmp)
-            b = render(args.samples // 2, 2, pass_on, tmp)
+        for name in args.names:
+            pass_on, opaque = kinds[name]
+            a = render(args.samples // 2, 1, pass_on, tmp, opaque)
+            b = render(args.samples // 2, 2, pass_on, tmp, opaque)
             planes = [0.5 * (a["Combined"] + b["Combined"])]
             if pass_on:
                 planes.append(0.5 * (a["Shadow Catcher"] + b["Shadow Catcher"]))
