@@ -47,19 +47,25 @@ _CUBE_CORNERS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (
 _CUBE_FACES = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
                         [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
 
-def sphere_radiance(scene, origin, direction, tmax, ray_kind, direct: bool | None = None) -> np.ndarray:
+def sphere_radiance(scene, origin, direction, tmax, ray_kind, direct: bool | None = None,
+                    receiver=None) -> np.ndarray:
     """(R,3) float64 radiance of the point/spot lights' shapes that R rays
     (origin, direction (R,3), unit directions) cross before tmax (R,);
     ray_kind (R,) int AREA_* bit of each ray (the light's visibility must
     include it). Each kind of ray is tested against the shapes it sees only
     (camera rays against none, by default); the (ray, shape) pairs to test
     come from every pair when there are few (direct, None: at most
-    DIRECT_PAIRS), else from Embree (_candidates). See _pair_radiance."""
+    DIRECT_PAIRS), else from Embree (_candidates). See _pair_radiance.
+    receiver (R,) int or None: the object each ray left (-1: a camera ray);
+    light linking hides a shape from the rays of the objects its light does
+    not light, as Cycles' light_link_light_match for rays leaving a surface
+    (the shape's set: its sphere's oriented lights', Scene.sphere_first)."""
     n_rays = origin.shape[0]
     out = np.zeros((n_rays, 3))
     centre = getattr(scene, "sphere_center", None)
     if centre is None or centre.shape[0] == 0 or n_rays == 0:
         return out
+    linked = _linked_receives(scene) if receiver is not None else None
     ray_kind = np.asarray(ray_kind)
     for kind in np.unique(ray_kind):
         shapes = np.flatnonzero((scene.sphere_visibility & int(kind)) != 0)
@@ -82,16 +88,41 @@ def sphere_radiance(scene, origin, direction, tmax, ray_kind, direct: bool | Non
                 tc = d[a0:a1] @ c.T - (o[a0:a1] * d[a0:a1]).sum(1)[:, None]
                 near = ((tc > 0) | (oc < r2[None, :])) & (oc - tc * tc <= r2[None, :] * (1 + 1e-9) + 1e-12)
                 ri, j = np.nonzero(near)
-                _accumulate(scene, o, d, t_end, ri + a0, shapes[j], out, rows)
+                _accumulate(scene, o, d, t_end, ri + a0, shapes[j], out, rows, linked, receiver)
         else:
             ri, k = _candidates(scene, shapes, o, d, t_end)
-            _accumulate(scene, o, d, t_end, ri, k, out, rows)
+            _accumulate(scene, o, d, t_end, ri, k, out, rows, linked, receiver)
     return out
 
 
-def _accumulate(scene, o, d, t_end, ri, k, out, rows):
-    """out[rows[ri]] += the radiance of the pairs (ri, k) that hit."""
+def _linked_receives(scene):
+    """(shape_set (Ns,) int32, -1 for a shape without oriented lights of its
+    own; receives (S+1, O+1) bool of lightsets.LightSets) when light linking
+    excludes some object, else None."""
+    from .lightsets import LightSets
+    rules = LightSets.of(scene)
+    if rules is None or rules.receives is None:
+        return None
+    first = getattr(scene, "sphere_first", None)
+    count = getattr(scene, "sphere_count", None)
+    if first is None or count is None:
+        return None
+    own = count > 0
+    shape_set = np.full(first.shape[0], -1, np.int32)
+    shape_set[own] = rules.set_of["oriented"][first[own]]
+    return shape_set, rules.receives
+
+
+def _accumulate(scene, o, d, t_end, ri, k, out, rows, linked=None, receiver=None):
+    """out[rows[ri]] += the radiance of the pairs (ri, k) that hit (and
+    that light linking lets the ray's receiver see: linked, _linked_receives)."""
     ri, k, w = _pair_radiance(scene, o, d, t_end, ri, k)
+    if linked is not None and ri.size:
+        shape_set, receives = linked
+        obj = np.asarray(receiver)[rows[ri]]
+        obj = np.where(obj < 0, receives.shape[1] - 1, obj)     # (camera rays: the column of no object)
+        ok = (shape_set[k] < 0) | receives[np.maximum(shape_set[k], 0), obj]
+        ri, k, w = ri[ok], k[ok], w[ok]
     if ri.size:
         for ch in range(3):
             out[rows, ch] += np.bincount(ri, weights=w * scene.sphere_radiance[k, ch].astype(np.float64),

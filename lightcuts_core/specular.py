@@ -352,6 +352,11 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
     # (objects glossy / transmission rays do not see: lightsets.OBJECT_NO_GLOSSY, _NO_TRANSMISSION)
     kind_tracers = {} if rules is None else {k: subset_tracer(tracer, m) for k, m in (
         (AREA_GLOSSY, rules.glossy_mask), (AREA_TRANSMISSION, rules.transmission_mask)) if m is not None}
+    # the object each ray left (-1: the camera), for light linking of the
+    # lights' shapes (light_shapes.sphere_radiance); None: no linking
+    receiver = None
+    if rules is not None and rules.receives is not None and scene.tri_object is not None:
+        receiver = np.full(sample.size, -1, np.int64)
     while sample.size:
         hits = _intersect(tracer, camera_tracer, org, dirn, straight)
         if kind_tracers:
@@ -366,7 +371,7 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
         t_end = np.minimum(hits.t, tmax) if camera else hits.t
         seen_kind = np.where(sees, kind, 0).astype(np.int32)
         seen = (area_radiance(scene, org, dirn, t_end, seen_kind)
-                + sphere_radiance(scene, org, dirn, t_end, seen_kind))
+                + sphere_radiance(scene, org, dirn, t_end, seen_kind, receiver=receiver))
         lit_rays = np.flatnonzero(seen.max(1) > 0)
         if lit_rays.size:
             np.add.at(emission, sample[lit_rays], beta[lit_rays] * seen[lit_rays])
@@ -445,6 +450,9 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
         shade, straight = new_shade[keep], new_straight[keep]
         sees, split, path = new_sees[keep], new_split[keep], new_path[keep]
         kind = np.where(new_kind[keep] == 0, kind[hit][rows][keep], new_kind[keep]).astype(np.int32)
+        if receiver is not None:   # (straight rays through alpha keep theirs)
+            left = np.asarray(scene.tri_object, np.int64)[hits.tri[hit][rows][keep]]
+            receiver = np.where(new_straight[keep], receiver[hit][rows][keep], left)
         camera = False
 
     points = _concat_points(point_parts)

@@ -243,6 +243,21 @@ def collapse_instance_warnings(warnings: list[str]) -> list[str]:
     return out
 
 
+def _shape_link_warning(ob, name, seen) -> str | None:
+    """A warning when the light's linking excludes objects (a receiver
+    collection) and its shape is seen by reflections or refractions
+    (``seen`` AREA_* bits) that the engine does not hide from the excluded
+    objects as Cycles does (area lights, suns, a spot with an IES Texture;
+    point and spot spheres are hidden: light_shapes.sphere_radiance)."""
+    linking = getattr(ob, "light_linking", None)
+    if linking is None or getattr(linking, "receiver_collection", None) is None:
+        return None
+    if not seen & (AREA_GLOSSY | AREA_TRANSMISSION):
+        return None
+    return (f"Light {name}: light linking does not hide its shape from the reflections and refractions "
+            "of the objects it excludes (Cycles does); they still show it")
+
+
 def _seed_for(seed: int, index: int) -> int:
     return int(np.random.SeedSequence([int(seed) & 0xFFFFFFFF, index]).generate_state(1)[0])
 
@@ -331,6 +346,9 @@ def export_lights(depsgraph, light_budget: int, seed: int):
             if kind == "SPOT" and radius > 0:
                 warnings.append(f"Light {name}: radius {radius:g} m with an IES Texture: the soft shadows "
                                 "of its sphere are not modelled; rendered as a point with the profile")
+                w = _shape_link_warning(ob, name, _seen_by(ob, light))
+                if w:
+                    warnings.append(w)
             if kind == "SPOT":
                 omni.append((position, intensity, axis, cos_half, blend, key))
                 if radius > 0:   # its disk / sphere is still seen as Cycles shows it
@@ -361,6 +379,9 @@ def export_lights(depsgraph, light_budget: int, seed: int):
             if spread < math.pi - 1e-4:
                 warnings.append(f"Light {name}: spread {math.degrees(spread):.1f} deg is not supported, "
                                 "rendered with the full 180 deg cosine lobe")
+            w = _shape_link_warning(ob, name, _seen_by(ob, light))
+            if w:
+                warnings.append(w)
             areas.append(dict(name=name, center=position, normal=normal, u_axis=u_axis, v_axis=v_axis,
                               seen_by=_seen_by(ob, light), key=key,
                               size_u=size_u, size_v=size_v, shape=shape, radiance=radiance,
@@ -377,6 +398,9 @@ def export_lights(depsgraph, light_budget: int, seed: int):
                 irradiance = irradiance * math.pi * math.sin(half) ** 2
             if angle > 0 and getattr(getattr(light, "cycles", None), "use_multiple_importance_sampling", True):
                 # its disk, seen by escaping rays (Scene.sun_*): L = E / (pi sin^2(half))
+                w = _shape_link_warning(ob, name, _seen_by(ob, light))
+                if w:
+                    warnings.append(w)
                 sun_disks.append(dict(direction=direction, cos_half=math.cos(half),
                                       radiance=irradiance / (math.pi * math.sin(half) ** 2),
                                       visibility=_seen_by(ob, light)))

@@ -196,3 +196,41 @@ def test_export_says_what_the_lights_stand_for(kind, world_lights, addon, tmp_pa
     scene = last["scene"]
     assert scene.emission_as_lights == 1
     assert scene.world_as_lights == world_lights
+
+
+def test_light_linking_hides_a_sphere_light_from_an_excluded_mirror(addon, tmp_path):
+    """sphere_mirror with the Mirror excluded from the Bulb's light linking
+    (receiver collection, EXCLUDE): Cycles (rendered here, 64 spp: a disk of
+    luminance > 10 is far above its noise) no longer shows the bulb's disk
+    in the mirror (rays leaving the mirror do not see it), only the spot's
+    sphere; Lightcuts alike (light_shapes.sphere_radiance's receiver).
+    Without linking both show it (the test can fail)."""
+    ref = _reference("sphere_mirror")
+    shapes = ref @ LUMINANCE > 10.0
+    scene = specular_scenes.build_scene("sphere_mirror")
+    coll = bpy.data.collections.new("BulbReceivers")
+    coll.objects.link(bpy.data.objects["Mirror"])
+    coll.collection_objects[0].light_linking.link_state = "EXCLUDE"
+    bpy.data.objects["Bulb"].light_linking.receiver_collection = coll
+    specular_scenes.cycles_settings_specular(scene, 64, 1)
+    scene.render.image_settings.file_format = "OPEN_EXR"
+    scene.render.image_settings.color_depth = "32"
+    scene.view_settings.view_transform = "Standard"
+    scene.render.filepath = str(tmp_path / "cycles_linked.exr")
+    bpy.ops.render.render(write_still=True)
+    from tools.bench.cycles_reference import read_rgb
+    cycles = read_rgb(scene.render.filepath) @ LUMINANCE
+    scene.render.engine = "LIGHTCUTS"
+    scene.lightcuts.spp = 1
+    scene.lightcuts.light_budget = BUDGETS.get("sphere_mirror", BUDGET)
+    scene.render.filepath = str(tmp_path / "lightcuts_linked.exr")
+    bpy.ops.render.render(write_still=True)
+    engine = importlib.import_module(addon.__name__ + ".engine")
+    assert engine.LAST_RENDER.get("error") is None, engine.LAST_RENDER.get("error")
+    ours = read_rgb(scene.render.filepath) @ LUMINANCE
+    gone_cycles, gone_ours = shapes & (cycles < 5.0), shapes & (ours < 5.0)
+    print(f"linked bulb: {shapes.sum()} shape px, gone in Cycles {gone_cycles.sum()}, in Lightcuts "
+          f"{gone_ours.sum()}, the same {(gone_cycles == gone_ours)[shapes].mean():.3f}")
+    assert 10 <= gone_cycles.sum() < shapes.sum()          # the bulb's image only (the spot's stays)
+    assert (gone_cycles == gone_ours)[shapes].mean() > 0.95
+    assert not [m for level, m in engine.LAST_RENDER["reports"] if "linking does not hide" in m]

@@ -138,3 +138,26 @@ def test_soft_falloff_and_spot_radius_are_exported(addon):
     power = bpy.data.objects["PointWarm"].data.energy
     far = arrays["oriented_intensity"][rows].sum(0) / 4            # sum of L dA / 4 = L pi r^2
     np.testing.assert_allclose(far, np.array([1.0, 0.9, 0.8]) * power / (4 * np.pi), rtol=1e-4)
+
+
+def test_linked_shapes_not_hidden_are_named(addon):
+    """Light linking that excludes objects: a point light's sphere is hidden
+    from their reflections (no warning); an area light's and a sun's shapes
+    are not, and a warning names them."""
+    scene = sphere_scenes.build_sphere_scene(soft=True)
+    coll = bpy.data.collections.new("Receivers")
+    coll.objects.link(bpy.data.objects["BoxA"])
+    coll.collection_objects[0].light_linking.link_state = "EXCLUDE"
+    area = bpy.data.objects.new("LinkedArea", bpy.data.lights.new("LinkedArea", "AREA"))
+    sun = bpy.data.objects.new("LinkedSun", bpy.data.lights.new("LinkedSun", "SUN"))
+    sun.data.angle = 0.1
+    for ob in (area, sun, bpy.data.objects["PointWarm"]):
+        ob.light_linking.receiver_collection = coll
+        if ob.name not in scene.collection.objects:
+            scene.collection.objects.link(ob)
+    area.location = (0, 0, 3)
+    bpy.context.view_layer.update()
+    _, warnings = check_units.lights_mod.export_lights(bpy.context.evaluated_depsgraph_get(), 1024, 0)
+    named = [w for w in warnings if "light linking does not hide" in w]
+    assert any("LinkedArea" in w for w in named) and any("LinkedSun" in w for w in named), warnings
+    assert not any("PointWarm" in w for w in named), warnings
