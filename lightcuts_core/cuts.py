@@ -113,9 +113,12 @@ def root_entries(owners: np.ndarray, roots) -> tuple:
     return np.repeat(owners, len(roots)), np.tile(roots, owners.size).astype(np.int32)
 
 
-def floored(estimate: np.ndarray, floor: float) -> np.ndarray:
+def floored(estimate: np.ndarray, floor) -> np.ndarray:
     """The estimate under Walter's threshold: max(estimate, floor), the
-    floor of error_floor.py (0: none)."""
+    floor of error_floor.py (0: none); floor a float or (O,) per owner
+    (secondary points' shares of their pixel, pixel_threshold.py)."""
+    if np.ndim(floor):
+        return np.maximum(estimate, floor)
     return np.maximum(estimate, floor) if floor > 0 else estimate
 
 

@@ -5,13 +5,15 @@ strategies, a `Create` factory by name).
 A refiner shades one tile's shading points:
 
     refiner = create_refiner(refiner_name(settings), settings)
-    result = refiner.shade(points, xy, setup, tracer)      # a cuts.CutResult
+    result = refiner.shade(points, xy, setup, tracer, sample)   # a cuts.CutResult
 
 points: the tile's ShadingPoints (P); xy (P,2) int their pixels, (-1, -1)
 for points reached through specular paths (specular.py); setup: what every
 tile of a render shares (workers.WorkerSetup: scene, light forest,
 visibility grid, FullVisibility, shadow offset); tracer: this thread's or
-process's raytrace.Tracer. A refiner holds only its settings (small, sent
+process's raytrace.Tracer; sample (P,) int or None: each point's sample
+(a secondary point's cut is then held to its share of its pixel's
+estimate, pixel_threshold.py). A refiner holds only its settings (small, sent
 to worker processes once per render inside the set-up).
 
 Strategies (REFINERS):
@@ -38,7 +40,7 @@ import numpy as np
 class Refiner(Protocol):
     name: str
 
-    def shade(self, points, xy, setup, tracer):
+    def shade(self, points, xy, setup, tracer, sample=None):
         """The CutResult of a tile's points (see the module docstring)."""
 
 
@@ -52,29 +54,67 @@ class ExactRefiner:
     def from_settings(cls, settings) -> "ExactRefiner":
         return cls()
 
-    def shade(self, points, xy, setup, tracer):
+    def shade(self, points, xy, setup, tracer, sample=None):
         from .reference import reference_shade
         return reference_shade(points, setup.scene, tracer, setup.offset_scale)
+
+
+def split_secondary(xy, sample, pixel_threshold: bool):
+    """(primary rows (P,), secondary rows (S,)) of a tile's points when its
+    secondary points (xy (-1, -1)) are to be cut after its primary ones
+    against their pixel's estimate (pixel_threshold.py), else None."""
+    if not pixel_threshold or sample is None or xy is None or len(xy) == 0:
+        return None
+    secondary = np.asarray(xy)[:, 0] < 0
+    if not secondary.any() or secondary.all():
+        return None
+    return np.flatnonzero(~secondary), np.flatnonzero(secondary)
+
+
+def secondary_cuts(points, secondary, sample, primary, res_p, floor, shade):
+    """The CutResult of the secondary points (rows `secondary`), shaded by
+    shade(points, floor) with the floors of pixel_threshold.py from the
+    primary points' (rows `primary`) results res_p."""
+    from .pixel_threshold import secondary_floors
+    sample = np.asarray(sample)
+    floors = secondary_floors(res_p.radiance, sample[primary], sample[secondary], floor)
+    return shade(points.take(secondary), floors)
 
 
 @dataclasses.dataclass(frozen=True)
 class PixelRefiner:
     """A cut per point: error (relative), max_cut (nodes), floor (the
-    threshold's absolute floor, luminance; error_floor.py)."""
+    threshold's absolute floor, luminance; error_floor.py), pixel_threshold
+    (secondary points against their pixel's estimate, pixel_threshold.py;
+    needs the points' samples)."""
 
     error: float = 0.02
     max_cut: int = 1000
     floor: float = 0.0
+    pixel_threshold: bool = True
     name = "pixel"
 
     @classmethod
     def from_settings(cls, settings) -> "PixelRefiner":
-        return cls(settings.error, settings.max_cut, float(settings.error_floor_luminance or 0.0))
+        return cls(settings.error, settings.max_cut, float(settings.error_floor_luminance or 0.0),
+                   bool(settings.pixel_threshold))
 
-    def shade(self, points, xy, setup, tracer):
+    def _cuts(self, points, setup, tracer, floor):
         from .lightcuts import refine_cuts
         return refine_cuts(points, setup.forest, setup.scene, tracer, self.error, self.max_cut, setup.offset_scale,
-                           visibility=setup.visibility, full_visibility=setup.full_visibility, floor=self.floor)
+                           visibility=setup.visibility, full_visibility=setup.full_visibility, floor=floor)
+
+    def shade(self, points, xy, setup, tracer, sample=None):
+        """sample (P,) int or None: each point's sample (render.py); with it
+        the secondary points refine against their pixel (pixel_threshold)."""
+        split = split_secondary(xy, sample, self.pixel_threshold and self.error > 0)
+        if split is None:
+            return self._cuts(points, setup, tracer, self.floor)
+        primary, secondary = split
+        res_p = self._cuts(points.take(primary), setup, tracer, self.floor)
+        res_s = secondary_cuts(points, secondary, sample, primary, res_p, self.floor,
+                               lambda pts, floors: self._cuts(pts, setup, tracer, floors))
+        return merge_results(len(points), (primary, res_p), (secondary, res_s))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -88,12 +128,14 @@ class BlockRefiner:
     block_size: int = 4
     split_cut: int = 1000
     coherence: float = 0.8
+    pixel_threshold: bool = True
     name = "block"
 
     @classmethod
     def from_settings(cls, settings) -> "BlockRefiner":
         return cls(settings.error, settings.max_cut, float(settings.error_floor_luminance or 0.0),
-                   settings.block_size, settings.block_split_cut, settings.block_coherence)
+                   settings.block_size, settings.block_split_cut, settings.block_coherence,
+                   bool(settings.pixel_threshold))
 
     def _blocks(self, points, xy, setup, tracer):
         from .blockcuts import refine_block_cuts
@@ -101,7 +143,8 @@ class BlockRefiner:
                                  setup.offset_scale, block_size=self.block_size, split_cut=self.split_cut,
                                  visibility=setup.visibility, coherence=self.coherence, floor=self.floor)
 
-    def shade(self, points, xy, setup, tracer):
+    def shade(self, points, xy, setup, tracer, sample=None):
+        """sample (P,) int or None: as PixelRefiner.shade."""
         xy = np.asarray(xy)
         secondary = xy[:, 0] < 0 if len(xy) else np.zeros(0, bool)
         if not secondary.any():
@@ -109,7 +152,12 @@ class BlockRefiner:
         primary = np.flatnonzero(~secondary)
         secondary = np.flatnonzero(secondary)
         res_p = self._blocks(points.take(primary), xy[primary], setup, tracer)
-        res_s = PixelRefiner(self.error, self.max_cut, self.floor).shade(points.take(secondary), None, setup, tracer)
+        per_point = PixelRefiner(self.error, self.max_cut, self.floor)
+        if self.pixel_threshold and self.error > 0 and sample is not None and primary.size:
+            res_s = secondary_cuts(points, secondary, sample, primary, res_p, self.floor,
+                                   lambda pts, floors: per_point._cuts(pts, setup, tracer, floors))
+        else:
+            res_s = per_point._cuts(points.take(secondary), setup, tracer, self.floor)
         return merge_results(len(points), (primary, res_p), (secondary, res_s))
 
 

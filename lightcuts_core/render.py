@@ -805,7 +805,7 @@ class Renderer:
 
         def tile_task(i):
             idx = frame.tile_points(i)
-            return _workers.TileTask(points.take(idx), sample_xy[idx])
+            return _workers.TileTask(points.take(idx), sample_xy[idx], point_sample[idx])
 
         def shade(i):
             return i, _workers.shade_tile(tile_setup, self.tracer, tile_task(i))

@@ -87,6 +87,13 @@ class RenderSettings:
     # the render sets it for its tiles).
     error_floor: float = _setting(0.0, 0.0, 1.0)
     error_floor_luminance: float | None = _setting(None, 0.0)
+    # Secondary points (behind mirrors, glass, alpha; the glossy rays' hits)
+    # refine against their share of their pixel's estimate, not only their
+    # own (pixel_threshold.py: threshold = error x max(estimate, floor,
+    # E_primary / n_secondary); a pixel's relative error <= 2 x error).
+    # False: each against its own estimate (Walter 2005 per point; before
+    # issue 13). Core and benchmarks only (docs/PERFORMANCE.md).
+    pixel_threshold: bool = True
     # Lower bounds (De Bodt & Dutre 2008, sec. 3.1): a node whose shaft to
     # the point is empty is fully visible: its error is (upper - lower)
     # bound and its descendants need no shadow rays. Per-pixel cuts only

@@ -119,10 +119,13 @@ class WorkerSetup:
 class TileTask:
     """One tile's work: its shading points (ShadingPoints, P) and their
     pixels xy (P,2) int ((-1, -1) for points reached through specular
-    paths). Sent per tile."""
+    paths), sample (P,) int or None their samples (render.py; with them a
+    secondary point refines against its pixel, pixel_threshold.py). Sent
+    per tile."""
 
     points: object
     xy: np.ndarray
+    sample: np.ndarray | None = None
 
 
 def check_memory(size: int, setup: WorkerSetup, shared: bool | None = None) -> None:
@@ -145,7 +148,7 @@ def shade_tile(setup: WorkerSetup, tracer, task: TileTask):
     """The CutResult of one tile: the set-up's refiner on the task's points
     (refiners.py). The same function runs in the render's threads, in the
     worker processes and on a cluster's workers."""
-    return setup.refiner.shade(task.points, task.xy, setup, tracer)
+    return setup.refiner.shade(task.points, task.xy, setup, tracer, task.sample)
 
 
 def pickle_setup(setup: WorkerSetup, shared: bool | None = None):

@@ -26,10 +26,10 @@ def tile():
     captured = {}
     original = refiners.BlockRefiner.shade
 
-    def capture(self, points, xy, setup, tracer):
+    def capture(self, points, xy, setup, tracer, sample=None):
         captured.setdefault("points", []).append(points)
         captured.setdefault("xy", []).append(np.asarray(xy))
-        return original(self, points, xy, setup, tracer)
+        return original(self, points, xy, setup, tracer, sample)
 
     refiners.BlockRefiner.shade = capture
     try:
@@ -78,13 +78,21 @@ def test_the_factory_knows_every_strategy_and_refuses_others():
     assert refiners.refiner_name(RenderSettings(block_cuts=False)) == "pixel"
 
 
+@pytest.mark.parametrize("with_samples", [False, True])
 @pytest.mark.parametrize("name", sorted(refiners.REFINERS))
 @pytest.mark.parametrize("error", [0.02, 0.0])
-def test_every_strategy_is_within_its_bound_of_the_exact_light(tile, name, error):
+def test_every_strategy_is_within_its_bound_of_the_exact_light(tile, name, error, with_samples):
+    """with_samples: the points' samples given (each specular point in the
+    next camera point's sample): secondary points refine against their
+    pixel's estimate (pixel_threshold.py), their cut bounds still hold."""
     points, xy, setup, tracer, exact = tile
     assert (xy[:, 0] < 0).any() and (xy[:, 0] >= 0).any()   # specular and camera points both
     refiner = refiners.create_refiner(name, RenderSettings(error=error, max_cut=10 ** 7))
-    got = refiner.shade(points, xy, setup, tracer)
+    sample = None
+    if with_samples:
+        sample = np.arange(len(xy))
+        sample[xy[:, 0] < 0] += 1
+    got = refiner.shade(points, xy, setup, tracer, sample)
     n = points.position.shape[0]
     assert got.radiance.shape == (n, 3) and got.cut_size.shape == got.error_bound.shape == (n,)
     lum = got.radiance @ np.array([0.2126, 0.7152, 0.0722])

@@ -1,7 +1,7 @@
 """The glossy bounce's samples on the textured interior: noise against cost.
 
     .venv/bin/python tools/bench/bench_glossy.py [--size 80x60] [--samples 0,1,2,4,8]
-        [--ref-samples 512] [--cache DIR]
+        [--ref-samples 512] [--cache DIR] [--pixel-threshold off,on]
 
 blend_scenes/interior.blend exported once through the engine (the matched
 tests' settings, tools/bench/bench_interior.load), then rendered in this
@@ -13,7 +13,10 @@ quarter's) mean luminance against the Cycles reference's
 (bench_interior.reference, cached), the mean relative error against the
 reference (pixels above 1% of its mean), and Lightcuts' own noise: the
 mean of |a - b| / 2 / reference over the same pixels, a and b the two
-seeds' images.
+seeds' images. --pixel-threshold: each value's rows with
+RenderSettings.pixel_threshold off (each secondary point against its own
+estimate, before issue 13) and on (against its share of its pixel's,
+pixel_threshold.py), in the same process.
 """
 
 from __future__ import annotations
@@ -55,7 +58,9 @@ def main(argv=None):
     ap.add_argument("--samples", default="0,1,2,4,8")
     ap.add_argument("--ref-samples", type=int, default=512)
     ap.add_argument("--cache", default=os.path.join("/tmp", "lightcuts_bench_interior"))
+    ap.add_argument("--pixel-threshold", default="on", help="comma-separated on/off")
     args = ap.parse_args(argv)
+    modes = [m.strip() == "on" for m in args.pixel_threshold.split(",") if m.strip()]
     import lightcuts_addon
     try:
         lightcuts_addon.register()
@@ -73,17 +78,18 @@ def main(argv=None):
     q = h - h // 4
     renderer = Renderer(scene, threads=1)
     try:
-        for n in (int(s) for s in args.samples.split(",") if s):
+        for n, mode in ((int(s), m) for s in args.samples.split(",") if s for m in modes):
             images = []
             for seed in (0, 1):
                 c0 = time.process_time()
-                res = renderer.render(dataclasses.replace(base, glossy_samples=n, seed=seed))
+                res = renderer.render(dataclasses.replace(base, glossy_samples=n, seed=seed, pixel_threshold=mode))
                 if seed == 0:
                     cpu, first = time.process_time() - c0, res
                 images.append(res.radiance.astype(np.float64) @ bi.LUMINANCE)
             mean_rel, _ = bi.errors(first.radiance.astype(np.float64), ref)
             own = float(np.mean(np.abs(images[0] - images[1])[mask] / 2 / yr[mask]))
-            print(f"glossy samples {n}: {cpu:.2f} CPU s, secondary points {first.stats.secondary_points}, "
+            print(f"glossy samples {n}, pixel threshold {'on' if mode else 'off'}: {cpu:.2f} CPU s, "
+                  f"cut selection {first.stats.times.cut_selection:.2f} s, secondary points {first.stats.secondary_points}, "
                   f"cut {first.cut_size.mean():.1f}, floor {images[0][q:].mean():.4f} (Cycles "
                   f"{yr[q:].mean():.4f}), mean relative error {100 * mean_rel:.2f}%, own noise "
                   f"{100 * own:.2f}%", flush=True)

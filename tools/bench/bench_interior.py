@@ -2,7 +2,7 @@
 
     .venv/bin/python tools/bench/bench_interior.py [--sizes 320x240,640x480]
         [--ref-samples 1024] [--sweep 16,64,256] [--cache DIR] [--threads 2]
-        [--glossy-samples 0,4]
+        [--glossy-samples 0,4] [--pixel-threshold on,off]
 
 blend_scenes/interior.blend (blend_scenes/make_interior.py: a wood floor
 with a normal map, a bump-mapped tiled wall, a glass door, a mirror, an
@@ -23,7 +23,10 @@ bounces, in both renderers: tests/addon/specular_scenes.cycles_settings_specular
 
 --glossy-samples: Lightcuts once per value of its Glossy Samples (the glossy
 bounce; 0: the rough glossy lobes lit by the lights alone); default: the
-engine's. Each run also prints the floor's (the bottom quarter's) mean
+engine's. --pixel-threshold: each of those once per value,
+RenderSettings.pixel_threshold on (secondary points against their share
+of their pixel's estimate, pixel_threshold.py) or off (each against its
+own, before issue 13); default: the engine's. Each run also prints the floor's (the bottom quarter's) mean
 luminance beside the reference's.
 
 Errors on luminance (Rec. 709) against the reference: the mean relative
@@ -105,9 +108,9 @@ def render_cycles(width, height, samples, seed, threads, path):
     return read_rgb(path), time.perf_counter() - t0, time.process_time() - c0
 
 
-def render_lightcuts(width, height, path, glossy_samples=None):
+def render_lightcuts(width, height, path, glossy_samples=None, pixel_threshold=None):
     """(RGB, wall seconds, CPU seconds incl. workers, stats) through the engine at its defaults
-    (glossy_samples: its Glossy Samples instead)."""
+    (glossy_samples: its Glossy Samples instead; pixel_threshold: RenderSettings.pixel_threshold)."""
     scene, _ = load(width, height)
     scene.render.engine = "LIGHTCUTS"
     if glossy_samples is not None:
@@ -115,8 +118,15 @@ def render_lightcuts(width, height, path, glossy_samples=None):
     scene.render.filepath = path
     engine = importlib.import_module("lightcuts_addon.engine")
     engine.LAST_RENDER = {}
+    make_settings = engine.make_settings
+    if pixel_threshold is not None:   # (a core setting the add-on does not show)
+        engine.make_settings = lambda props: dataclasses.replace(make_settings(props),
+                                                                 pixel_threshold=pixel_threshold)
     t0, c0 = time.perf_counter(), time.process_time()
-    bpy.ops.render.render(write_still=True)
+    try:
+        bpy.ops.render.render(write_still=True)
+    finally:
+        engine.make_settings = make_settings
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     record = engine.LAST_RENDER
     if record.get("error") or not record.get("stats"):
@@ -188,18 +198,22 @@ def run_size(width, height, args):
           f"{100 * r_ref:.2f}%", flush=True)
     out = os.path.join(args.cache, f"interior_{width}x{height}")
     for glossy in args.glossy_samples:
-        img, wall, cpu, lc_mean_c = run_lightcuts(width, height, out, glossy, ref, e_ref, r_ref)
+        for mode in args.pixel_threshold:
+            img, wall, cpu, lc_mean_c = run_lightcuts(width, height, out, glossy, ref, e_ref, r_ref, mode)
     run_sweep(width, height, args, out, ref, e_ref, r_ref, wall, cpu, lc_mean_c)
 
 
-def run_lightcuts(width, height, out, glossy, ref, e_ref, r_ref):
+def run_lightcuts(width, height, out, glossy, ref, e_ref, r_ref, pixel_threshold=None):
     """Lightcuts at its defaults (Glossy Samples ``glossy``, None: the
-    engine's); prints its figures; (image, wall, CPU, corrected mean error)."""
-    img, wall, cpu, stats = render_lightcuts(width, height, out + "_lightcuts.exr", glossy)
+    engine's; pixel_threshold None: the engine's); prints its figures;
+    (image, wall, CPU, corrected mean error)."""
+    img, wall, cpu, stats = render_lightcuts(width, height, out + "_lightcuts.exr", glossy, pixel_threshold)
     lc_mean, lc_rmse = errors(img, ref)
     lc_mean_c, lc_rmse_c = corrected(lc_mean, e_ref), corrected(lc_rmse, r_ref)
     y, yr = img @ LUMINANCE, ref @ LUMINANCE
     label = "defaults" if glossy is None else f"Glossy Samples {glossy}"
+    if pixel_threshold is not None:
+        label += f", pixel threshold {'on' if pixel_threshold else 'off'}"
     print(f"Lightcuts ({label}): {wall:.1f} s wall, {cpu:.1f} s CPU; {stats['lights']} lights, cut mean "
           f"{stats['cut_mean']:.1f}, secondary points {stats.get('secondary_points')}; mean relative error "
           f"{100 * lc_mean:.2f}% (corr. {100 * lc_mean_c:.2f}%), relative RMSE {100 * lc_rmse:.2f}% "
@@ -242,10 +256,12 @@ def main(argv=None):
     ap.add_argument("--sweep", default="16,64,256")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--cache", default=os.path.join("/tmp", "lightcuts_bench_interior"))
+    ap.add_argument("--pixel-threshold", default="", help="on,off: Lightcuts once per value (default: the engine's)")
     ap.add_argument("--glossy-samples", default="", help="Lightcuts' Glossy Samples, one run per value "
                                                          "(comma-separated; default: the engine's)")
     args = ap.parse_args(argv)
     args.glossy_samples = [int(s) for s in args.glossy_samples.split(",") if s] or [None]
+    args.pixel_threshold = [m.strip() == "on" for m in args.pixel_threshold.split(",") if m.strip()] or [None]
     args.sweep = [int(s) for s in args.sweep.split(",") if s]
     import lightcuts_addon
     try:
