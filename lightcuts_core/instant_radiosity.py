@@ -110,6 +110,9 @@ class VPLs:
               arrived from.
     intensity (N,3) float32 W/sr along the normal (power = pi * intensity).
     bounce    (N,) int8, 1 = the first diffuse bounce.
+    source    (N,) int32 the light its particle left, an index into the
+              scene's omni, then oriented (before any VPL), then
+              directional lights; None when not known.
     emitted_power (3,) float64 total power (W) of the scene's lights that
               particles were traced from.
     stats     dict: counts, fluxes per bounce, timings (see generate_vpls).
@@ -121,6 +124,7 @@ class VPLs:
     bounce: np.ndarray
     emitted_power: np.ndarray
     stats: dict = dataclasses.field(default_factory=dict)
+    source: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.position.shape[0])
@@ -162,12 +166,14 @@ def with_vpls(scene, vpls: VPLs, clamp: float):
     if scene.n_vpl:
         raise ValueError("with_vpls: the scene already holds VPLs")
     cat = lambda a, b: np.ascontiguousarray(np.concatenate([a, b]), np.float32)
+    from .lightsets import vpl_groups
     return dataclasses.replace(
         scene,
         oriented_position=cat(scene.oriented_position, vpls.position),
         oriented_normal=cat(scene.oriented_normal, vpls.normal),
         oriented_intensity=cat(scene.oriented_intensity, vpls.intensity),
-        n_vpl=len(vpls), vpl_clamp=float(clamp)).validate()
+        n_vpl=len(vpls), vpl_clamp=float(clamp),
+        vpl_light_group=vpl_groups(scene, getattr(vpls, "source", None))).validate()
 
 
 # --------------------------------------------------------------------------
@@ -252,7 +258,8 @@ def _spot_cosines(u: np.ndarray, cos_half: np.ndarray, blend: np.ndarray) -> np.
 def _emit(scene, n: int, rng: np.random.Generator, offset: float):
     """n light particles over all lights (stratified CDF over the luminance of
     the lights' power). Returns origin (n,3), direction (n,3) unit, power
-    (n,3) all float64, and particle counts per group."""
+    (n,3) all float64, particle counts per group and the light of each
+    particle (n,) int64 (VPLs.source)."""
     powers = light_powers(scene)
     kinds = LIGHT_KINDS
     phi = np.concatenate([powers[k] for k in kinds])                  # (L,3)
@@ -262,7 +269,7 @@ def _emit(scene, n: int, rng: np.random.Generator, offset: float):
     counts_per_kind = {k: 0 for k in kinds}
     if n <= 0 or not total > 0:
         z = np.zeros((0, 3))
-        return z, z.copy(), z.copy(), counts_per_kind
+        return z, z.copy(), z.copy(), counts_per_kind, np.zeros(0, np.int64)
     # stratified inverse CDF: u_k = (k + xi_k) / n, light = first cdf > u_k
     cdf = np.cumsum(weight) / total
     u = (np.arange(n) + rng.random(n)) / n
@@ -351,7 +358,7 @@ def _emit(scene, n: int, rng: np.random.Generator, offset: float):
                        + radius * (x[:, None] * t + y[:, None] * b))
         direction[sel] = -to_light
         counts_per_kind["directional"] = int(sel.size)
-    return origin, direction, power, counts_per_kind
+    return origin, direction, power, counts_per_kind, light
 
 
 # --------------------------------------------------------------------------
@@ -378,8 +385,8 @@ def _trace(scene, tracer, n, bounces, rng, russian_roulette, offset, geo_normals
     """Trace n particles for ``bounces`` diffuse bounces. Returns the VPL
     arrays (float64 / int8) and per-batch statistics. cancel: checked before
     every bounce (cancel.check)."""
-    origin, direction, power, per_kind = _emit(scene, n, rng, offset)
-    out_pos, out_nrm, out_int, out_bounce = [], [], [], []
+    origin, direction, power, per_kind, source = _emit(scene, n, rng, offset)
+    out_pos, out_nrm, out_int, out_bounce, out_src = [], [], [], [], []
     per_bounce = []
     for bounce in range(1, bounces + 1):
         if origin.shape[0] == 0:
@@ -392,6 +399,7 @@ def _trace(scene, tracer, n, bounces, rng, russian_roulette, offset, geo_normals
                 "flux_escaped": (power.sum(0) - arriving.sum(0)),
                 "flux_arriving": arriving.sum(0)}
         tri = hits.tri[hit]
+        source = source[hit]
         v = scene.tri_vertices[tri].astype(np.float64)                 # (H,3,3)
         bu = hits.u[hit].astype(np.float64)[:, None]
         bv = hits.v[hit].astype(np.float64)[:, None]
@@ -407,24 +415,27 @@ def _trace(scene, tracer, n, bounces, rng, russian_roulette, offset, geo_normals
         out_nrm.append(ng[keep])
         out_int.append(reflected[keep] / math.pi)                      # J = rho Phi / pi
         out_bounce.append(np.full(keep.size, bounce, np.int8))
+        out_src.append(source[keep])
         info["vpls"] = int(keep.size)
         per_bounce.append(info)
         if bounce == bounces:
             break
         # continue: cosine-weighted about the normal, power rho Phi (/ q)
         p, ng, rho, reflected = p[keep], ng[keep], rho[keep], reflected[keep]
+        source = source[keep]
         if russian_roulette:
             q = np.clip(rho.max(1), 0.0, 1.0)                          # survival probability
             live = np.flatnonzero(rng.random(q.size) < q)
             reflected = reflected[live] / q[live][:, None]
             p, ng = p[live], ng[live]
+            source = source[live]
         xi = rng.random((2, p.shape[0]))
         direction = _cosine_directions(ng, xi[0], xi[1])
         origin = p + offset * ng
         power = reflected
     cat = (lambda parts, shape: np.concatenate(parts) if parts else np.zeros(shape))
     return (cat(out_pos, (0, 3)), cat(out_nrm, (0, 3)), cat(out_int, (0, 3)),
-            cat(out_bounce, (0,)).astype(np.int8), per_bounce, per_kind)
+            cat(out_bounce, (0,)).astype(np.int8), per_bounce, per_kind, cat(out_src, (0,)).astype(np.int32))
 
 
 def generate_vpls(scene, tracer, n_vpls: int, bounces: int = 1, seed: int = 0,
@@ -481,12 +492,13 @@ def generate_vpls(scene, tracer, n_vpls: int, bounces: int = 1, seed: int = 0,
     n_total = n_pilot + n_rest
 
     # merge: each batch is unbiased for its own particle count; weight N_b / N
-    pos, nrm, inten, bnc = [], [], [], []
+    pos, nrm, inten, bnc, src = [], [], [], [], []
     per_bounce = [dict(rays=0, hits=0, vpls=0, flux_escaped=np.zeros(3), flux_arriving=np.zeros(3),
                        flux_reflected=np.zeros(3)) for _ in range(bounces)]
     per_kind = {"omni": 0, "oriented": 0, "directional": 0}
-    for n_b, (p, nr, j, b, pb, pk) in batches:
+    for n_b, (p, nr, j, b, pb, pk, sc) in batches:
         w = n_b / n_total
+        src.append(sc)
         pos.append(p)
         nrm.append(nr)
         inten.append(j * w)
@@ -506,7 +518,7 @@ def generate_vpls(scene, tracer, n_vpls: int, bounces: int = 1, seed: int = 0,
                normal=np.ascontiguousarray(normal, np.float32),
                intensity=np.ascontiguousarray(intensity64, np.float32),
                bounce=np.concatenate(bnc).astype(np.int8),
-               emitted_power=emitted, stats=stats)
+               emitted_power=emitted, stats=stats, source=np.concatenate(src).astype(np.int32))
     stats.update(n_vpls=len(out), n_particles=n_total, n_pilot=n_pilot,
                  particles_per_kind=per_kind, per_bounce=per_bounce,
                  power_vpls=math.pi * intensity64.sum(0),

@@ -18,6 +18,7 @@ object and adds to no light group):
 | ``object_visibility`` | (O,) int32 | ``OBJECT_CAMERA``: camera rays see it; ``OBJECT_SHADOW``: it blocks shadow rays; ``OBJECT_HOLDOUT``: a holdout; ``OBJECT_CATCHER``: a shadow catcher (shadow_catcher.py); ``OBJECT_NO_GLOSSY`` / ``OBJECT_NO_TRANSMISSION``: glossy (mirror) / transmission (refracted) rays do not see it (set = hidden, so files without the bits see it) |
 | ``light_group_names`` | tuple of G str | the light groups (their passes: ``RenderResult.light_groups``) |
 | ``world_light_group`` | int | the group whose pass holds the world background the camera sees (-1: none) |
+| ``vpl_light_group`` | (n_vpl,) int32 | the light group of each VPL's light (``vpl_groups``; -1 none), None without groups |
 
 O is the number of objects (``Scene.object_names``; 1 without objects).
 
@@ -71,6 +72,10 @@ reference (reference.py) and both cut refinements follow them alike and
   times the *total*, so a group much dimmer than the rest at a pixel is
   relatively less exact there (a criterion per group would refine every
   dim group to its own 2%, at the cost of more nodes and shadow rays).
+  The VPLs (indirect light) are in the group of the light their particle
+  left (``vpl_light_group``): as in Cycles, where a path's light goes to
+  the group of the light sampled at its end. They stay in plain sets,
+  one per group (lighting every point, shadows blocked by every object).
 
 The visibility grid (its sampled shadow rays see every opaque surface,
 visgrid.grid_occluders) culls only the nodes of sets whose shadow rays
@@ -138,6 +143,14 @@ def validate(scene) -> None:
                                 f"{len(scene.light_group_names)}) (light_group_names)")
         setattr(scene, name, arr)
     scene.light_group_names = tuple(str(n) for n in scene.light_group_names)
+    if getattr(scene, "vpl_light_group", None) is not None:
+        g = np.ascontiguousarray(np.asarray(scene.vpl_light_group), np.int32)
+        if g.shape != (int(scene.n_vpl),):
+            raise LightSetError(f"vpl_light_group: expected shape ({int(scene.n_vpl)},), got {g.shape}")
+        if g.size and (g.min() < -1 or g.max() >= len(scene.light_group_names)):
+            raise LightSetError(f"vpl_light_group: group indices must lie in [-1, "
+                                f"{len(scene.light_group_names)}) (light_group_names)")
+        scene.vpl_light_group = g
     if not -1 <= int(scene.world_light_group) < len(scene.light_group_names):
         raise LightSetError(f"world_light_group: must lie in [-1, {len(scene.light_group_names)}) "
                             "(light_group_names)")
@@ -203,6 +216,25 @@ class LightSets:
 
     @classmethod
     def _build(cls, scene):
+        rules = cls._build_sets(scene)
+        vpl_group = getattr(scene, "vpl_light_group", None)
+        if rules is None or vpl_group is None or not np.any(vpl_group >= 0):
+            return rules
+        # VPLs of group g: the plain set n_sets + 1 + g (set n_sets: no group)
+        n_groups = len(scene.light_group_names)
+        base = rules.n_sets - 1
+        vpl_start = scene.n_oriented - int(scene.n_vpl)
+        rules.set_of["oriented"][vpl_start:] = np.where(vpl_group >= 0, base + 1 + vpl_group, base)
+        rules.shadow_class = np.concatenate([rules.shadow_class, np.full(n_groups, rules.shadow_class[base])])
+        rules.group = np.concatenate([rules.group, np.arange(n_groups, dtype=np.int32)])
+        if rules.receives is not None:
+            rules.receives = np.concatenate([rules.receives, np.ones((n_groups, rules.receives.shape[1]), bool)])
+        if rules.lobes is not None:
+            rules.lobes = np.concatenate([rules.lobes, np.zeros(n_groups, np.int32)])
+        return rules
+
+    @classmethod
+    def _build_sets(cls, scene):
         if all(getattr(scene, name, None) is None for name in SET_ARRAYS):
             return None
         flags = scene.light_set_flags
@@ -307,6 +339,19 @@ class LightSets:
         if shadow_class == 0:
             return tracer
         return subset_tracer(tracer, self.blocker_masks[shadow_class - 1])
+
+
+def vpl_groups(scene, source) -> np.ndarray | None:
+    """(N,) int32 the light group of each VPL's light (VPLs.source: an index
+    into the omni, oriented and directional lights of ``scene``, before its
+    VPLs), -1 none; None when the lights have no groups or the sources are
+    not known (instant_radiosity.with_vpls)."""
+    if source is None or scene.light_set_group is None or not np.any(np.asarray(scene.light_set_group) >= 0):
+        return None
+    rules = LightSets.of(scene)
+    sets = np.concatenate([rules.set_of["omni"], rules.set_of["oriented"][:scene.n_oriented - int(scene.n_vpl)],
+                           rules.set_of["directional"]])
+    return rules.group[sets[np.asarray(source, np.int64)]].astype(np.int32)
 
 
 def of(scene) -> LightSets | None:

@@ -327,6 +327,10 @@ class Scene:
     light_set_receivers: np.ndarray | None = None    # (S,O) bool objects lit (light linking)
     light_set_blockers: np.ndarray | None = None     # (S,O) bool objects blocking (shadow linking)
     object_visibility: np.ndarray | None = None      # (O,) int32 lightsets.OBJECT_* bits
+    # (n_vpl,) int32 the light group of each VPL's light (-1 none), set by
+    # instant_radiosity.with_vpls when the lights have groups (not saved:
+    # VPLs exist only during a render); None = no group
+    vpl_light_group: np.ndarray | None = None
     light_group_names: tuple = ()
     world_light_group: int = -1                      # the background seen goes to this group's pass
     world_visibility: int = 7                        # AREA_* bits of the rays that see the background

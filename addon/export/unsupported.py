@@ -10,8 +10,7 @@ change a Cycles render are named:
 
 - render, with motion blur on (it is rendered: motion.py, which names an
   object whose Deformation Blur off it cannot honour): the Rolling Shutter.
-- view layer: light groups with indirect light on (their passes hold direct
-  light only), and Blender passes switched on that the engine
+- view layer: Blender passes switched on that the engine
   does not produce (the passes it writes are listed in ``passes.py``).
   (Collections set to Indirect Only are honoured: linking.py.)
 - objects: Shadow Catcher under motion blur (the catcher is rendered as a
@@ -112,11 +111,8 @@ def _render_settings(scene, view_layer, warnings):
 
 def _view_layer_settings(view_layer, produced: set, warnings, indirect=False):
     name = view_layer.name
-    groups = getattr(view_layer, "lightgroups", ())
-    if len(groups) and indirect:
-        names = ", ".join(f"'{g.name}'" for g in groups)
-        warnings.append(f"View layer '{name}': the light group passes ({names}) hold direct light only; "
-                        "the indirect light (virtual point lights) is in none of them")
+    # (light groups with indirect light are honoured: each VPL is in its
+    # light's group, lightcuts_core.lightsets.vpl_groups)
     for prop, label in UNSUPPORTED_PASSES:
         if getattr(view_layer, prop, False) and label not in produced:
             warnings.append(f"View layer '{name}': the {label} pass is not produced by Lightcuts")

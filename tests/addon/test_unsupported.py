@@ -82,13 +82,6 @@ def _set_object_light_group(scene):
     return ("Box", "light group", "Key", "Emission pass")
 
 
-def _set_view_layer_light_groups(scene):
-    # (the passes are written; with indirect light they hold direct light only)
-    bpy.ops.scene.view_layer_add_lightgroup(name="Fill")
-    scene.lightcuts.use_indirect = True
-    return ("light group passes", "Fill", "direct light only")
-
-
 def _set_rolling_shutter(scene):
     scene.render.use_motion_blur = True
     scene.cycles.rolling_shutter_type = "TOP"
@@ -156,7 +149,7 @@ KINDS = {f.__name__[5:]: f for f in (
     _set_catcher_motion, _set_catcher_indirect, _set_linking_indirect, _set_volume_visibility,
     _set_principled_anisotropic, _set_principled_diffuse_roughness,
     _set_light_diffuse_visibility,
-    _set_diffuse_visibility_indirect, _set_object_light_group, _set_view_layer_light_groups, _set_rolling_shutter,
+    _set_diffuse_visibility_indirect, _set_object_light_group, _set_rolling_shutter,
     _set_dof_ratio, _set_volume_material, _set_world_volume,
     _set_displacement, _set_hair, _set_volume_object, _set_pass_vector)}
 
@@ -225,3 +218,24 @@ def test_render_still_runs_with_warnings_in_the_report(empty_scene):
     assert any("Box" in m and "Shadow Catcher" in m for m in messages), messages
     assert any("Rolling Shutter" in m for m in messages), messages
     assert record["stats"].motion_steps == 2
+
+
+def test_light_groups_with_indirect_light_are_honoured(empty_scene):
+    """View-layer light groups with Indirect Light on: no warning (each VPL
+    is in its light's group, lightcuts_core.lightsets.vpl_groups), and the
+    render's group passes add up to the light at the shading points, the
+    indirect light included."""
+    from blender_scenes import render_lightcuts
+    import numpy as np
+    basic_scene(empty_scene)
+    bpy.ops.scene.view_layer_add_lightgroup(name="Key")
+    bpy.data.objects["Light"].lightgroup = "Key"
+    empty_scene.lightcuts.use_indirect = True
+    assert not [w for w in _warnings(empty_scene) if "light group" in w]
+    empty_scene.render.resolution_x, empty_scene.render.resolution_y = 24, 18
+    record = render_lightcuts(empty_scene)
+    assert record["error"] is None, record["reports"]
+    res = record["result"]
+    assert res.indirect is not None and res.indirect.max() > 0
+    lit = res.radiance - res.emission
+    np.testing.assert_allclose(res.light_groups.sum(2), lit, rtol=1e-5, atol=1e-6 * lit.max())
