@@ -120,7 +120,9 @@ def make_settings(props):
         visibility_grid_adaptive=bool(props.use_adaptive_grid),
         lower_bounds=bool(props.use_lower_bounds),
         indirect=bool(props.use_indirect), indirect_bounces=int(props.indirect_bounces),
-        vpl_count=int(props.vpl_budget), vpl_clamp=float(props.vpl_clamp), scheduler=SCHEDULER)
+        vpl_count=int(props.vpl_budget), vpl_clamp=float(props.vpl_clamp),
+        vpl_compensation=int(getattr(props, "vpl_compensation", RenderSettings.default("vpl_compensation"))),
+        scheduler=SCHEDULER)
 
 
 class LightcutsRenderEngine(bpy.types.RenderEngine):

@@ -147,6 +147,11 @@ class LightcutsRenderSettings(bpy.types.PropertyGroup):
                     "the bright blotches near VPLs at the cost of some energy in corners; the "
                     "removed share is reported). 0 = 2% of the scene's diagonal",
         subtype='DISTANCE', unit='LENGTH', **_core("vpl_clamp", soft_max=1.0, precision=3))
+    vpl_compensation: IntProperty(
+        name="Clamp Compensation",
+        description="Rays per shading point that gather back, from surfaces closer than the clamp "
+                    "distance, the light the clamp removes (Kollig & Keller 2004); 0 = none",
+        **_core("vpl_compensation", soft_max=16))
     block_split_cut: IntProperty(
         name="Split at Cut",
         description="A block still refining with this many nodes in its cut splits in 4",

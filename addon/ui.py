@@ -106,6 +106,7 @@ class LIGHTCUTS_RENDER_PT_indirect(LightcutsPanel, bpy.types.Panel):
         col.prop(settings, "indirect_bounces")
         col.prop(settings, "vpl_budget")
         col.prop(settings, "vpl_clamp")
+        col.prop(settings, "vpl_compensation")
 
 
 class LIGHTCUTS_RENDER_PT_motion_blur(LightcutsPanel, bpy.types.Panel):

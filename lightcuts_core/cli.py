@@ -53,7 +53,8 @@ def render_command(args) -> int:
                               visibility_grid=args.visibility_grid,
                               visibility_grid_adaptive=args.adaptive_grid, lower_bounds=args.lower_bounds,
                               indirect=args.indirect, vpl_count=args.vpls, indirect_bounces=args.bounces,
-                              vpl_clamp=args.vpl_clamp, scheduler=args.scheduler)
+                              vpl_clamp=args.vpl_clamp, vpl_compensation=args.vpl_compensation,
+                              scheduler=args.scheduler)
     try:
         settings.validate()
     except ValueError as exc:
@@ -143,6 +144,10 @@ def main(argv=None) -> int:
                    help="diffuse bounces of the indirect light (default %(default)s)")
     r.add_argument("--vpl-clamp", type=argument_type("vpl_clamp"), default=S.default("vpl_clamp"),
                    help="VPL clamp distance in metres (default %(default)s: 2%% of the scene diagonal)")
+    r.add_argument("--vpl-compensation", type=argument_type("vpl_compensation"),
+                   default=S.default("vpl_compensation"),
+                   help="rays per point that gather back the light the VPL clamp removes "
+                        "(default %(default)s; 0: none)")
     r.add_argument("--threads", type=argument_type("threads"), default=S.default("threads"),
                    help="worker threads (default or 0: all cores)")
     r.add_argument("--processes", action=argparse.BooleanOptionalAction, default=S.default("processes"),

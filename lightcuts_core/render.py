@@ -22,6 +22,7 @@ from .shading import ShadingPoints, luminance
 from .lightsets import grid_limit
 from .shadow import shadow_offset
 from .specular import trace_camera_paths
+from .clamp_compensation import compensate
 from .surface import SurfaceHit, evaluate_surface
 from .stats import RenderStats
 from .timing import PHASES, PhaseTimer, PhaseTimes  # noqa: F401  (PHASES: the phases' names)
@@ -222,6 +223,16 @@ class _Frame:
         t_indirect = None
         if indirect is not None:
             t_indirect = per_sample(res.indirect) if res.indirect is not None else np.zeros((m, 3))
+            if paths.compensation is not None:
+                # a compensation point's light is all indirect at its sample
+                # (clamp_compensation.py): its direct part moves to Indirect
+                comp = paths.compensation[a:b]
+                if comp.any():
+                    rest = np.asarray(res.radiance, np.float64)[comp]
+                    if res.indirect is not None:
+                        rest = rest - np.asarray(res.indirect, np.float64)[comp]
+                    t_indirect += np.stack([np.bincount(local[comp], weights=rest[:, c], minlength=m)
+                                            for c in range(3)], axis=1)
         t_groups = None
         if n_groups:
             t_groups = (per_sample(res.light_groups.reshape(len(local), -1)).reshape(m, n_groups, 3)
@@ -344,6 +355,8 @@ def _merge_paths(parts: list, starts: list, keep_camera_points: bool = True):
         fields[name] = merged(name, shift=True)
     if parts[0].holdout is not None:
         fields["holdout"] = merged("holdout")
+    if parts[0].compensation is not None:   # (the clamp's compensation: clamp_compensation.py)
+        fields["compensation"] = merged("compensation")
     if parts[0].catcher is not None:   # (shadow catchers: shadow_catcher.py)
         for name in ("catcher", "catcher_weight", "catcher_background"):
             fields[name] = merged(name)
@@ -710,6 +723,10 @@ class Renderer:
             key = ((ys[q0:q1] * w + xs[q0:q1])[:, None] * spp + np.arange(spp)).reshape(-1)
             part = trace_camera_paths(scene, self.tracer, self.tri_normal_geo, origin, direction,
                                       surface_points, settings.path_limits(), self.offset_scale, valid, key)
+            if settings.vpl_compensation and scene.n_vpl and scene.vpl_clamp > 0:
+                # the clamp's removed light, gathered back (clamp_compensation.py)
+                part = compensate(part, scene, self.tracer, self.tri_normal_geo, surface_points,
+                                  float(scene.vpl_clamp), settings.vpl_compensation, self.offset_scale, key)
             if aovs is not None:   # (the unweighted camera hits serve the data passes only)
                 _add_aovs(aovs, scene, settings, part, xs[q0:q1], ys[q0:q1], spp, weights[q0 * spp:q1 * spp])
             part.camera_points = None
@@ -766,7 +783,9 @@ class Renderer:
             points, point_sample = paths.points, paths.sample
         if setup.vpls is not None and len(setup.vpls) and setup.clamped_energy is None and len(points):
             with timer("vpl_generation"):
-                setup.clamped_energy = self._clamped_energy(setup, points)
+                # (the camera's own points: not the compensation's weighted ones)
+                probed = points if paths.primary.all() else points.take(np.flatnonzero(paths.primary))
+                setup.clamped_energy = self._clamped_energy(setup, probed)
 
         frame = _Frame(scene, forest.n_light_groups, paths, xs, ys, tile_id, spp, weights, list(notes))
         result = frame.result

@@ -109,6 +109,11 @@ class RenderSettings:
     vpl_count: int = _setting(0, 0, 1 << 22)
     indirect_bounces: int = _setting(4, 1, 32)
     vpl_clamp: float = _setting(0.0, 0.0)
+    # The clamp's bias compensation (clamp_compensation.py; Kollig & Keller
+    # 2004): cosine rays per shading point that gather back, from surfaces
+    # closer than the clamp distance, the light the clamp removes; 0: none.
+    # 4 by measurement (docs/PERFORMANCE.md, "The clamp's compensation").
+    vpl_compensation: int = _setting(4, 0, 256)
     # Data passes from the primary hits (aovs.py: "depth", "mist", "normal",
     # ...), and the mist pass's settings (aovs.MistSettings; None = Blender's
     # defaults).

@@ -168,6 +168,10 @@ class CameraPaths:
     catcher: np.ndarray | None = None
     catcher_weight: np.ndarray | None = None
     catcher_background: np.ndarray | None = None
+    # The VPL clamp's compensation points (clamp_compensation.py), None
+    # without compensation: (P,) bool the point is one; all its light is
+    # indirect light of its sample (the Indirect pass).
+    compensation: np.ndarray | None = None
 
 
 def fresnel_dielectric(cos_i: np.ndarray, eta: np.ndarray) -> np.ndarray:

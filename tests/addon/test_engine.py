@@ -95,7 +95,8 @@ def test_properties_take_the_core_defaults_and_ranges(addon):
              "threads": "threads", "use_processes": "processes", "use_block_cuts": "block_cuts",
              "use_visibility_grid": "visibility_grid", "use_lower_bounds": "lower_bounds",
              "use_indirect": "indirect", "indirect_bounces": "indirect_bounces", "vpl_budget": "vpl_count",
-             "vpl_clamp": "vpl_clamp", "block_split_cut": "block_split_cut",
+             "vpl_clamp": "vpl_clamp", "vpl_compensation": "vpl_compensation",
+             "block_split_cut": "block_split_cut",
              "block_coherence": "block_coherence", "lens_samples": "lens_samples",
              "motion_steps": "motion_steps",
              "glossy_samples": "glossy_samples"}

@@ -57,6 +57,7 @@ def test_defaults_are_the_render_settings(monkeypatch):
     names = {"error": "error", "max_cut": "max_cut", "spp": "spp", "block_cuts": "block_cuts",
              "block_size": "block_size", "visibility_grid": "visibility_grid", "vpls": "vpl_count",
              "bounces": "indirect_bounces", "vpl_clamp": "vpl_clamp", "threads": "threads",
+             "vpl_compensation": "vpl_compensation",
              "processes": "processes", "seed": "seed", "lower_bounds": "lower_bounds",
              "indirect": "indirect", "reference": "reference", "error_floor": "error_floor",
              "adaptive_grid": "visibility_grid_adaptive"}

@@ -76,13 +76,14 @@ def test_direct_plus_indirect_is_the_radiance_and_direct_matches_a_direct_render
 
 def test_reference_indirect_equals_a_render_of_the_vpls_alone(cornell):
     """The Indirect part of the reference, against an independent render of
-    a scene whose only lights are the VPLs (clamped the same way)."""
+    a scene whose only lights are the VPLs (clamped the same way; without
+    the clamp's compensation, whose points the direct lights light too)."""
     renderer = Renderer(cornell)
-    ref = renderer.render(RenderSettings(reference=True, **GI))
+    ref = renderer.render(RenderSettings(reference=True, vpl_compensation=0, **GI))
     setup = renderer.light_setup(RenderSettings(**GI))
     only = vpl_scene(cornell, setup.vpls)
     only = dataclasses.replace(only, n_vpl=len(setup.vpls), vpl_clamp=setup.scene.vpl_clamp).validate()
-    alone = Renderer(only).render(RenderSettings(reference=True))
+    alone = Renderer(only).render(RenderSettings(reference=True, vpl_compensation=0))
     np.testing.assert_allclose(ref.indirect, alone.radiance, rtol=1e-5, atol=1e-7 * alone.radiance.max())
 
 

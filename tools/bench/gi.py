@@ -56,7 +56,7 @@ from tools.bench.cycles_reference import cycles_settings, read_rgb, write_rgb
 from tools.bench.objscene import CREDIT
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-DEFAULT_BLEND = os.path.normpath(os.path.join(HERE, "..", "blend_scenes", "conference.blend"))
+DEFAULT_BLEND = os.path.normpath(os.path.join(HERE, "..", "..", "blend_scenes", "conference.blend"))
 DEFAULT_CACHE = os.path.join(tempfile.gettempdir(), "lightcuts_bench_gi")
 
 
@@ -71,6 +71,14 @@ def rel_rmse(img, ref):
     """sqrt(mean (Y - Y_ref)^2) / mean(Y_ref), luminance, all pixels."""
     y, yr = img @ LUMINANCE64, ref @ LUMINANCE64
     return float(np.sqrt(np.mean((y - yr) ** 2)) / yr.mean())
+
+
+def error_concentration(img, ref, fraction=0.01):
+    """Share of the summed squared luminance error (Y - Y_ref)^2 held by
+    the ``fraction`` of the pixels with the largest squared error."""
+    e2 = np.sort(((img - ref) @ LUMINANCE64).ravel() ** 2)[::-1]
+    k = max(1, int(round(fraction * e2.size)))
+    return float(e2[:k].sum() / max(e2.sum(), 1e-300))
 
 
 def cycles_at_equal_error(rows, lc_err, col):
@@ -142,6 +150,8 @@ def render_lightcuts(args, use_indirect, tmp):
     scene.lightcuts.use_indirect = bool(use_indirect)
     scene.lightcuts.indirect_bounces = int(args.bounces)
     scene.lightcuts.vpl_budget = int(args.vpl_budget)
+    if args.compensation is not None:
+        scene.lightcuts.vpl_compensation = int(args.compensation)
     scene.lightcuts.use_visibility_grid = bool(args.visibility_grid)   # explicit: plain cuts by default
     scene.render.filepath = os.path.join(tmp, f"lightcuts_{'gi' if use_indirect else 'direct'}.exr")
     img, stats, _ = timed_engine_render(scene)
@@ -203,6 +213,8 @@ def main(argv=None):
                         help="samples of the converged Cycles render (two seeds of half each)")
     parser.add_argument("--bounces", type=int, default=4, help="diffuse bounces (both renderers)")
     parser.add_argument("--vpl-budget", type=int, default=0, help="Lightcuts VPL budget (0 = auto)")
+    parser.add_argument("--compensation", type=int, default=None,
+                        help="Lightcuts' clamp compensation rays per point (default: the engine's)")
     parser.add_argument("--threads", type=int, default=2, help="Cycles render threads")
     parser.add_argument("--visibility-grid", action="store_true",
                         help="Lightcuts with the visibility grid (default: plain cuts, no cached preprocess)")
@@ -239,10 +251,11 @@ def main(argv=None):
             write_rgb(os.path.join(args.save, "cycles_converged.exr"), ref)
         print(f"  cycles converged: {args.ref_samples} spp (2 seeds), noise (relative RMSE) "
               f"{100 * ref_noise:.2f}%, {ref_seconds:.0f} s{' (cached)' if cached else ''}", flush=True)
-        rows = []
+        rows, concentration = [], []
         for n in sweep:
             img, seconds, cpu = render_cycles(args, n, 3, tmp)
             e = rel_rmse(img, ref)
+            concentration.append((n, error_concentration(img, ref), error_concentration(img, ref, 0.001)))
             rows.append((n, seconds, e, math.sqrt(max(e * e - ref_noise ** 2, 0.0)), mean_rel_err(img, ref), cpu))
             print(f"  cycles {n} spp: {seconds:.1f} s ({cpu:.1f} CPU s), relative RMSE {100 * e:.2f}%", flush=True)
 
@@ -271,6 +284,9 @@ def main(argv=None):
           f"x{gi['cut_mean'] / direct['cut_mean']:.2f}, time x{gi['time_blender_total'] / direct['time_blender_total']:.2f}; "
           f"clamp {gi['vpl_clamp']:.3f} m removes {100 * gi['vpl_clamped_energy']:.2f}% of the VPLs' light; "
           f"Lightcuts GI / Cycles luminance {y_ratio:.3f}.")
+    print(f"Squared error held by the worst 1% / 0.1% of the pixels: Lightcuts GI "
+          f"{100 * error_concentration(gi_img, ref):.0f}% / {100 * error_concentration(gi_img, ref, 0.001):.0f}%"
+          + "".join(f", Cycles {n} spp {100 * c1:.0f}% / {100 * c01:.0f}%" for n, c1, c01 in concentration) + ".")
     if rows:
         for label, lc_err, col in (("relative RMSE, corrected", corrected(e_gi), 3),
                                    ("mean relative error", mean_rel_err(gi_img, ref), 4)):

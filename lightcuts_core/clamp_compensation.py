@@ -1,0 +1,128 @@
+"""Bias compensation for the VPL clamp: the light the clamp removes, gathered
+back by short path-traced rays (Kollig & Keller 2004, "Illumination in the
+presence of weak singularities", sec. 3).
+
+The VPLs' indirect light at a shading point x is
+
+    L(x) = int_A f(x) L_o(y -> x) G(x, y) V dA(y),   G = cos_x cos_y / d^2
+
+and the clamp (instant_radiosity.clamp_distance) replaces G by
+G_c = cos_x cos_y / max(d^2, d_min^2). The part it removes is
+
+    L_r(x) = int_A f(x) L_o(y) (G - G_c) V dA(y)
+           = int_H2 f(x) L_o(y(w)) cos_x max(0, 1 - d^2 / d_min^2) dw
+
+(dA = d^2 / cos_y dw; G - G_c = G max(0, 1 - d^2 / d_min^2)): only the
+surfaces closer than d_min contribute. Sampled with K cosine-weighted
+directions about x's shading normal (pdf cos_x / pi) and a Lambertian
+f = rho_d / pi, one direction's estimate is
+
+    rho_d(x) L_o(y) max(0, 1 - d^2 / d_min^2)
+
+so each ray that hits a surface y at d < d_min adds a secondary shading
+point at y of weight  w = rho_d(x) (1 - d^2 / d_min^2) / K  (RGB, folded
+into y's rho_d as specular paths fold their throughput), lit by the same
+lights and VPLs (Lightcuts gives L_o(y) = rho_d(y) / pi E(y), direct and
+clamped indirect). The estimate is unbiased for the first level of the
+clamp; the clamp at y itself is not compensated again (its share is the
+product of the two fractions). y's diffuse lobe only: VPLs carry diffuse
+reflection only (instant_radiosity: glossy lobes deposit no VPLs), so
+L_o(y) is y's diffuse radiance, as the VPLs represent it. The points' light
+(direct and indirect at y) is all indirect light at x: the Indirect pass
+counts all of it (CameraPaths.compensation).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from .instant_radiosity import _cosine_directions
+from .shading import ShadingPoints
+from .specular import CameraPaths, _concat_points, _mix, _uniform
+
+_PATH_COMPENSATION = np.uint64(0xC1A3)     # + j: the j-th compensation ray of a point
+
+
+def compensation_rays(points: ShadingPoints, point_ids: np.ndarray, n_rays: int, offset: float):
+    """K = n_rays cosine-weighted directions about each point's shading
+    normal, stratified in both dimensions (N-rooks, per point), from the
+    points with a diffuse lobe. point_ids (P,) uint64: each point's key for
+    its random numbers. Returns (parent (R,) int64 index into points,
+    origin (R,3) float32, direction (R,3) float32), the directions below the
+    geometric surface dropped (they would leave through it)."""
+    k = int(n_rays)
+    live = np.flatnonzero(points.diffuse.max(1) > 0)
+    if live.size == 0 or k <= 0:
+        return np.zeros(0, np.int64), np.zeros((0, 3), np.float32), np.zeros((0, 3), np.float32)
+    ids = _mix(point_ids[live, None], _PATH_COMPENSATION + np.arange(k, dtype=np.uint64)[None, :])  # (L, k)
+    u1 = (np.argsort(_uniform(ids, 1), axis=1) + _uniform(ids, 3)) / k
+    u2 = (np.argsort(_uniform(ids, 2), axis=1) + _uniform(ids, 4)) / k
+    parent = np.repeat(live, k)
+    n = points.normal[parent].astype(np.float64)
+    d = _cosine_directions(n, u1.reshape(-1), u2.reshape(-1))       # pdf cos_x / pi
+    ng = points.geo_normal[parent].astype(np.float64)
+    up = np.einsum("ij,ij->i", d, ng) > 0
+    parent, d, ng = parent[up], d[up], ng[up]
+    origin = points.position[parent].astype(np.float64) + offset * ng
+    return parent, np.ascontiguousarray(origin, np.float32), np.ascontiguousarray(d, np.float32)
+
+
+def compensate(paths: CameraPaths, scene, tracer, tri_normal_geo, surface_points, d_min: float,
+               n_rays: int, offset: float, sample_key: np.ndarray | None = None) -> CameraPaths:
+    """paths with the clamp's compensation points added (module docstring):
+    for every shading point with a diffuse lobe, n_rays cosine rays; each
+    that hits a surface closer than d_min adds a secondary point (primary
+    False) of its sample there. surface_points: render.surface_points.
+    sample_key (S,) int64: the samples' keys for the random numbers (None:
+    their index). Returns a new CameraPaths (points sorted by sample) and
+    marks the added points in ``compensation`` (their light is the sample's
+    indirect light); the input is not changed."""
+    points = paths.points
+    unchanged = dataclasses.replace(paths, compensation=np.zeros(len(points), bool))
+    if len(points) == 0 or n_rays <= 0 or not d_min > 0:
+        return unchanged
+    keys = (np.arange(paths.alpha.shape[0], dtype=np.uint64) if sample_key is None
+            else np.asarray(sample_key).astype(np.uint64))
+    # a point's key: its sample's key and its rank among its sample's points
+    first = np.searchsorted(paths.sample, paths.sample, side="left")
+    rank = np.arange(len(points)) - first
+    point_ids = _mix(keys[paths.sample], rank.astype(np.uint64))
+    parent, origin, direction = compensation_rays(points, point_ids, n_rays, offset)
+    if parent.size == 0:
+        return unchanged
+    hits = tracer.intersect(origin, direction)
+    near = (hits.tri >= 0) & np.isfinite(hits.t) & (hits.t < d_min)
+    hits.tri[~near] = -1
+    hit, y, surf = surface_points(scene, tri_normal_geo, origin, direction, hits)
+    if hit.size == 0:
+        return unchanged
+    d = hits.t[hit].astype(np.float64) + offset                       # |y - x| (the ray starts offset off x)
+    falloff = np.maximum(0.0, 1.0 - d * d / float(d_min) ** 2)        # (1 - d^2 / d_min^2)+
+    par = parent[hit]
+    # w = rho_d(x) (1 - d^2/d_min^2) / K, times y's coverage alpha
+    w = points.diffuse[par].astype(np.float64) * (falloff * surf.alpha.astype(np.float64) / n_rays)[:, None]
+    keep = np.flatnonzero((w.max(1) > 0) & (y.diffuse.max(1) > 0))
+    if keep.size == 0:
+        return unchanged
+    y = y.take(keep)
+    w = w[keep]
+    # diffuse lobe only: rho_s = 0, no GGX lobe
+    y = ShadingPoints(y.position, y.normal, y.geo_normal, y.wo, y.diffuse * w.astype(np.float32),
+                      np.zeros_like(y.specular), y.exponent, smooth_normal=y.smooth_normal, object=y.object)
+    sample = np.concatenate([paths.sample, paths.sample[par[keep]]])
+    primary = np.concatenate([paths.primary, np.zeros(keep.size, bool)])
+    order = np.argsort(sample, kind="stable")
+    catcher = paths.catcher
+    if catcher is not None:
+        catcher = np.concatenate([catcher, np.zeros(keep.size, bool)])[order]
+    out = CameraPaths(sample=sample[order], primary=primary[order],
+                      points=_concat_points([points, y]).take(order),
+                      emission=paths.emission, background=paths.background, alpha=paths.alpha,
+                      rays=paths.rays + int(parent.size), camera_hit=paths.camera_hit,
+                      camera_tri=paths.camera_tri, camera_points=paths.camera_points, holdout=paths.holdout,
+                      catcher=catcher, catcher_weight=paths.catcher_weight,
+                      catcher_background=paths.catcher_background,
+                      compensation=np.concatenate([np.zeros(len(points), bool), np.ones(keep.size, bool)])[order])
+    return out

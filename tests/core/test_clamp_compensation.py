@@ -1,0 +1,102 @@
+"""The VPL clamp's bias compensation (clamp_compensation.py, Kollig & Keller
+2004) against the exact many-light reference: every light and VPL, one
+shadow ray each, with a clamp small enough to remove nothing measurable."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from lightcuts_core import testscenes
+from lightcuts_core.clamp_compensation import compensate
+from lightcuts_core.render import Renderer, RenderSettings, surface_points
+from lightcuts_core.shading import LUMINANCE
+
+REF = dict(indirect=True, vpl_count=4096, visibility_grid=False, reference=True)
+
+
+@pytest.fixture(scope="module")
+def cornell():
+    return testscenes.cornell_box(256, 48, 36)
+
+
+def total(res):
+    return float((res.radiance @ LUMINANCE).sum())
+
+
+@pytest.fixture(scope="module")
+def unclamped(cornell):
+    """The reference with a clamp of 0.2% of the diagonal (it removes < 0.1%)."""
+    renderer = Renderer(cornell)
+    return renderer, total(renderer.render(RenderSettings(vpl_clamp=0.002 * cornell.diagonal(), vpl_compensation=0,
+                                                          **REF)))
+
+
+@pytest.mark.parametrize("fraction", [0.06, 0.15])
+def test_compensation_restores_the_light_the_clamp_removes(cornell, unclamped, fraction):
+    renderer, y0 = unclamped
+    clamp = fraction * cornell.diagonal()
+    plain = renderer.render(RenderSettings(vpl_clamp=clamp, vpl_compensation=0, **REF))
+    comp = renderer.render(RenderSettings(vpl_clamp=clamp, vpl_compensation=8, **REF))
+    bias_plain, bias_comp = total(plain) / y0 - 1, total(comp) / y0 - 1
+    print(f"clamp {fraction:.2f} x diagonal: bias {100 * bias_plain:+.3f}% -> {100 * bias_comp:+.3f}% "
+          f"({comp.stats.secondary_points} compensation points)")
+    assert bias_plain < -0.004                      # the clamp darkens (the test can fail)
+    assert abs(bias_comp) < 0.25 * abs(bias_plain)
+    assert comp.stats.secondary_points > 0
+    # only the image's radiance changes, never its coverage
+    np.testing.assert_array_equal(comp.alpha, plain.alpha)
+
+
+def test_no_compensation_without_vpls_or_rays(cornell):
+    renderer = Renderer(cornell)
+    direct = renderer.render(RenderSettings(error=0.0, max_cut=10 ** 7, visibility_grid=False, vpl_compensation=0))
+    direct_c = renderer.render(RenderSettings(error=0.0, max_cut=10 ** 7, visibility_grid=False,
+                                              vpl_compensation=8))
+    np.testing.assert_array_equal(direct.radiance, direct_c.radiance)
+    assert direct_c.stats.secondary_points == 0
+    # and with VPLs but 0 rays: nothing added
+    gi = renderer.render(RenderSettings(vpl_compensation=0, **REF))
+    assert gi.stats.secondary_points == 0
+
+
+def test_compensation_points_are_diffuse_near_and_weighted_by_the_falloff(cornell):
+    """Every added point lies closer than d_min to its parent, has no glossy
+    lobe, and its weight is at most rho_d(x) / K (the falloff is <= 1)."""
+    renderer = Renderer(cornell)
+    settings = RenderSettings(**REF)
+    setup = renderer.light_setup(settings.resolve()[0])
+    scene = setup.scene
+    _, _, _, _, paths = renderer._camera_paths(scene, settings.resolve()[0], None)
+    d_min, k = 0.1 * scene.diagonal(), 4
+    out = compensate(paths, scene, renderer.tracer, renderer.tri_normal_geo, surface_points, d_min, k,
+                     renderer.offset_scale)
+    added = np.flatnonzero(~out.primary)
+    assert 0 < added.size <= k * len(paths.points)
+    pts = out.points.take(added)
+    assert not pts.specular.any()
+    # parent: the sample's primary point (the Cornell room has no mirrors)
+    prim = np.flatnonzero(out.primary)
+    parent = prim[np.searchsorted(out.sample[prim], out.sample[added])]
+    dist = np.linalg.norm(out.points.position[parent] - pts.position, axis=1)
+    assert dist.max() < d_min * (1 + 1e-4)
+    # rho_d(y) w with w <= rho_d(x) / K (every channel), rho_d(y) <= the largest albedo
+    assert np.all(pts.diffuse <= out.points.diffuse[parent] * scene.mat_diffuse.max() / k * (1 + 1e-5))
+    # and the falloff makes it vanish at d_min: the farthest points are the faintest
+    far = dist > 0.9 * d_min
+    if far.any():
+        ratio = pts.diffuse.max(1) / (out.points.diffuse[parent].max(1) * scene.mat_diffuse.max() / k)
+        assert ratio[far].max() <= 1 - 0.81 + 1e-4
+
+
+def test_the_compensated_light_is_all_in_the_indirect_pass(cornell, unclamped):
+    """Direct + Indirect = the radiance, and the Direct pass is the plain
+    render's: the light at compensation points (direct and indirect at y) is
+    indirect light of the pixel."""
+    renderer, _ = unclamped
+    clamp = 0.1 * cornell.diagonal()
+    plain = renderer.render(RenderSettings(vpl_clamp=clamp, vpl_compensation=0, **REF))
+    comp = renderer.render(RenderSettings(vpl_clamp=clamp, vpl_compensation=4, **REF))
+    np.testing.assert_allclose(comp.direct + comp.indirect, comp.radiance, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(comp.direct, plain.direct, rtol=1e-4, atol=1e-6 * plain.radiance.max())
+    assert (comp.indirect @ LUMINANCE).sum() > 1.005 * (plain.indirect @ LUMINANCE).sum()
