@@ -30,6 +30,8 @@ normal incidence pi sin^2(half) L is then E).
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from .shading import spot_factor
@@ -95,22 +97,45 @@ def sphere_radiance(scene, origin, direction, tmax, ray_kind, direct: bool | Non
     return out
 
 
-def _linked_receives(scene):
-    """(shape_set (Ns,) int32, -1 for a shape without oriented lights of its
-    own; receives (S+1, O+1) bool of lightsets.LightSets) when light linking
-    excludes some object, else None."""
+@dataclasses.dataclass
+class LinkedShapes:
+    """Light linking of the lights' shapes: shape_set (N,) int32 the light
+    set of each shape (-1: none known, seen by every ray); receives (S+1,
+    O+1) bool of lightsets.LightSets (column O: no object)."""
+    shape_set: np.ndarray
+    receives: np.ndarray
+
+    def sees(self, k, obj):
+        """(P,) bool: shape k (P,) is seen by a ray leaving object obj (P,)
+        (-1: a camera ray, which sees it)."""
+        obj = np.where(obj < 0, self.receives.shape[1] - 1, obj)
+        s = self.shape_set[k]
+        return (s < 0) | self.receives[np.maximum(s, 0), obj]
+
+
+def linked_receives(scene, oriented_light) -> LinkedShapes | None:
+    """The LinkedShapes of shapes whose light is the oriented light
+    oriented_light (N,) int (-1 none), or None when light linking excludes
+    no object (or no shape has a light)."""
     from .lightsets import LightSets
     rules = LightSets.of(scene)
-    if rules is None or rules.receives is None:
+    if rules is None or rules.receives is None or oriented_light is None:
         return None
+    oriented_light = np.asarray(oriented_light)
+    own = oriented_light >= 0
+    shape_set = np.full(oriented_light.shape[0], -1, np.int32)
+    shape_set[own] = rules.set_of["oriented"][oriented_light[own]]
+    return LinkedShapes(shape_set, rules.receives)
+
+
+def _linked_receives(scene):
+    """linked_receives of the spheres (their first oriented light when they
+    have any)."""
     first = getattr(scene, "sphere_first", None)
     count = getattr(scene, "sphere_count", None)
     if first is None or count is None:
         return None
-    own = count > 0
-    shape_set = np.full(first.shape[0], -1, np.int32)
-    shape_set[own] = rules.set_of["oriented"][first[own]]
-    return shape_set, rules.receives
+    return linked_receives(scene, np.where(count > 0, first, -1))
 
 
 def _accumulate(scene, o, d, t_end, ri, k, out, rows, linked=None, receiver=None):
@@ -118,10 +143,7 @@ def _accumulate(scene, o, d, t_end, ri, k, out, rows, linked=None, receiver=None
     that light linking lets the ray's receiver see: linked, _linked_receives)."""
     ri, k, w = _pair_radiance(scene, o, d, t_end, ri, k)
     if linked is not None and ri.size:
-        shape_set, receives = linked
-        obj = np.asarray(receiver)[rows[ri]]
-        obj = np.where(obj < 0, receives.shape[1] - 1, obj)     # (camera rays: the column of no object)
-        ok = (shape_set[k] < 0) | receives[np.maximum(shape_set[k], 0), obj]
+        ok = linked.sees(k, np.asarray(receiver)[rows[ri]])
         ri, k, w = ri[ok], k[ok], w[ok]
     if ri.size:
         for ch in range(3):

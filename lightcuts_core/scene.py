@@ -136,7 +136,9 @@ TEXTURE_PREFIX = "texture:"
 # the extent is centre + a u + b v with |a|, |b| <= 1, or a^2 + b^2 <= 1 for
 # a disk / ellipse), unit normal of the emitting side, radiance (W m^-2
 # sr^-1), disk (1) or rectangle (0), and the rays that see it as bits
-# AREA_CAMERA | AREA_GLOSSY | AREA_TRANSMISSION (Cycles' ray visibility).
+# AREA_CAMERA | AREA_GLOSSY | AREA_TRANSMISSION (Cycles' ray visibility);
+# light: one of its oriented lights (its light set for light linking,
+# specular.area_radiance; -1 = none, the default when absent).
 _OPTIONAL_AREA_ARRAYS = {
     "area_center": (np.float32, ("Na", 3)),
     "area_u": (np.float32, ("Na", 3)),
@@ -145,6 +147,7 @@ _OPTIONAL_AREA_ARRAYS = {
     "area_radiance": (np.float32, ("Na", 3)),
     "area_disk": (np.int32, ("Na",)),
     "area_visibility": (np.int32, ("Na",)),
+    "area_light": (np.int32, ("Na",)),
 }
 AREA_CAMERA, AREA_GLOSSY, AREA_TRANSMISSION = 1, 2, 4
 # Point and spot lights' shapes seen by rays (lightcuts_core.light_shapes:
@@ -295,6 +298,7 @@ class Scene:
     area_radiance: np.ndarray | None = None     # (Na,3)
     area_disk: np.ndarray | None = None         # (Na,) 1 = disk / ellipse
     area_visibility: np.ndarray | None = None   # (Na,) AREA_* bits
+    area_light: np.ndarray | None = None        # (Na,) int32 one of its oriented lights, -1 none
     # Point and spot lights' shapes seen by rays (_OPTIONAL_SPHERE_ARRAYS).
     sphere_center: np.ndarray | None = None         # (Ns,3)
     sphere_radius: np.ndarray | None = None         # (Ns,) m
@@ -422,6 +426,8 @@ class Scene:
             if not np.all(np.isfinite(arr)):
                 raise SceneError(f"{name}: non-finite value (NaN or inf)")
             setattr(self, name, arr)
+        if self.area_center is not None and self.area_light is None:   # (absent: none)
+            self.area_light = np.full(np.shape(self.area_center)[:1], -1, np.int32)
         if self.sphere_center is not None:
             for name in ("sphere_first", "sphere_count"):   # (absent: no oriented lights of their own)
                 if getattr(self, name) is None:
@@ -434,6 +440,8 @@ class Scene:
                                        or (self.sphere_first + self.sphere_count).max() > max(lamps, 0)):
             raise SceneError(f"sphere_first, sphere_count: each sphere's oriented lights must lie in "
                              f"[0, {lamps}) (the oriented lights before the VPLs)")
+        if self.area_light.size and (self.area_light.min() < -1 or self.area_light.max() >= max(lamps, 0)):
+            raise SceneError(f"area_light: must lie in [-1, {lamps}) (an oriented light before the VPLs)")
         n_dir = self.directional_direction.shape[0]
         for name, fill in _OPTIONAL_DIRECTIONAL.items():
             value = getattr(self, name)

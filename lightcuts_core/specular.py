@@ -212,10 +212,13 @@ def camera_clip(scene, origin: np.ndarray, direction: np.ndarray):
     return np.ascontiguousarray(origin, np.float32), tmax
 
 
-def area_radiance(scene, origin, direction, tmax, ray_kind) -> np.ndarray:
+def area_radiance(scene, origin, direction, tmax, ray_kind, receiver=None) -> np.ndarray:
     """(R,3) float64 radiance of the area lights' shapes that R rays cross
     before tmax (R,) through their front faces; ray_kind (R,) int AREA_*
-    bit of each ray (the lights' visibility must include it).
+    bit of each ray (the lights' visibility must include it). receiver (R,)
+    int or None: the object each ray left (-1: a camera ray); light linking
+    hides a shape from the rays of the objects its light does not light
+    (Cycles' light_link_light_match; its set: Scene.area_light's).
 
         t = dot(c - o, n) / dot(d, n) (dot(d, n) < 0: the front face),
         q = o + t d, a = dot(q - c, u) / |u|^2, b = dot(q - c, v) / |v|^2,
@@ -229,8 +232,13 @@ def area_radiance(scene, origin, direction, tmax, ray_kind) -> np.ndarray:
     seen = np.flatnonzero((np.asarray(ray_kind) & int(np.bitwise_or.reduce(scene.area_visibility))) != 0)
     if seen.size < n_rays:
         if seen.size:
-            out[seen] = area_radiance(scene, origin[seen], direction[seen], tmax[seen], ray_kind[seen])
+            out[seen] = area_radiance(scene, origin[seen], direction[seen], tmax[seen], ray_kind[seen],
+                                      None if receiver is None else np.asarray(receiver)[seen])
         return out
+    linked = None
+    if receiver is not None:
+        from .light_shapes import linked_receives
+        linked = linked_receives(scene, getattr(scene, "area_light", None))
     c = scene.area_center.astype(np.float64)
     u = scene.area_u.astype(np.float64)
     v = scene.area_v.astype(np.float64)
@@ -256,6 +264,9 @@ def area_radiance(scene, origin, direction, tmax, ray_kind) -> np.ndarray:
         b = (q * v[k]).sum(1) / vv[k]
         inside = np.where(disk[k], a * a + b * b <= 1, np.maximum(np.abs(a), np.abs(b)) <= 1)
         r, k = r[inside], k[inside]
+        if linked is not None:
+            keep = linked.sees(k, np.asarray(receiver)[a0:a1][r])
+            r, k = r[keep], k[keep]
         for ch in range(3):
             out[a0:a1, ch] += np.bincount(r, weights=scene.area_radiance[k, ch].astype(np.float64),
                                           minlength=a1 - a0)
@@ -374,7 +385,7 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
         # (glossy rays see none: the lights shade their lobe)
         t_end = np.minimum(hits.t, tmax) if camera else hits.t
         seen_kind = np.where(sees, kind, 0).astype(np.int32)
-        seen = (area_radiance(scene, org, dirn, t_end, seen_kind)
+        seen = (area_radiance(scene, org, dirn, t_end, seen_kind, receiver=receiver)
                 + sphere_radiance(scene, org, dirn, t_end, seen_kind, receiver=receiver))
         lit_rays = np.flatnonzero(seen.max(1) > 0)
         if lit_rays.size:

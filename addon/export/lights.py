@@ -247,8 +247,9 @@ def _shape_link_warning(ob, name, seen) -> str | None:
     """A warning when the light's linking excludes objects (a receiver
     collection) and its shape is seen by reflections or refractions
     (``seen`` AREA_* bits) that the engine does not hide from the excluded
-    objects as Cycles does (area lights, suns, a spot with an IES Texture;
-    point and spot spheres are hidden: light_shapes.sphere_radiance)."""
+    objects as Cycles does (suns, a spot with an IES Texture; point and
+    spot spheres and area lights are hidden: light_shapes.sphere_radiance,
+    specular.area_radiance)."""
     linking = getattr(ob, "light_linking", None)
     if linking is None or getattr(linking, "receiver_collection", None) is None:
         return None
@@ -379,9 +380,6 @@ def export_lights(depsgraph, light_budget: int, seed: int):
             if spread < math.pi - 1e-4:
                 warnings.append(f"Light {name}: spread {math.degrees(spread):.1f} deg is not supported, "
                                 "rendered with the full 180 deg cosine lobe")
-            w = _shape_link_warning(ob, name, _seen_by(ob, light))
-            if w:
-                warnings.append(w)
             areas.append(dict(name=name, center=position, normal=normal, u_axis=u_axis, v_axis=v_axis,
                               seen_by=_seen_by(ob, light), key=key,
                               size_u=size_u, size_v=size_v, shape=shape, radiance=radiance,
@@ -481,6 +479,8 @@ def export_lights(depsgraph, light_budget: int, seed: int):
         arrays["area_radiance"] = np.float32([a["radiance"] for a in flat])
         arrays["area_disk"] = np.int32([a["shape"] in ("DISK", "ELLIPSE") for a in flat])
         arrays["area_visibility"] = np.int32([a["seen_by"] for a in flat])
+        # one oriented light of each (its light set: light linking of the shape)
+        arrays["area_light"] = np.int32([first[i] for i, a in enumerate(areas) if a["shape"] != "SPHERE"])
     if shapes:
         # point and spot lights' spheres / disks, seen by rays (Scene.sphere_*)
         for field in shapes[0]:

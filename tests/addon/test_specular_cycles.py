@@ -24,6 +24,7 @@ luminance exceeds 1% of the mean:
   the cube's top face 3-10% dark where GGX's tail reflects the sun).
 """
 
+import math
 import importlib
 import os
 import sys
@@ -233,4 +234,50 @@ def test_light_linking_hides_a_sphere_light_from_an_excluded_mirror(addon, tmp_p
           f"{gone_ours.sum()}, the same {(gone_cycles == gone_ours)[shapes].mean():.3f}")
     assert 10 <= gone_cycles.sum() < shapes.sum()          # the bulb's image only (the spot's stays)
     assert (gone_cycles == gone_ours)[shapes].mean() > 0.95
+    assert not [m for level, m in engine.LAST_RENDER["reports"] if "linking does not hide" in m]
+
+
+def _render_linked(scene, path, cycles_samples=None):
+    from tools.bench.cycles_reference import read_rgb
+    if cycles_samples:
+        specular_scenes.cycles_settings_specular(scene, cycles_samples, 1)
+    else:
+        scene.render.engine = "LIGHTCUTS"
+        scene.lightcuts.spp = 1
+        scene.lightcuts.light_budget = BUDGETS.get("sphere_mirror", BUDGET)
+    scene.render.image_settings.file_format = "OPEN_EXR"
+    scene.render.image_settings.color_depth = "32"
+    scene.view_settings.view_transform = "Standard"
+    scene.render.filepath = str(path)
+    bpy.ops.render.render(write_still=True)
+    return read_rgb(scene.render.filepath) @ LUMINANCE
+
+
+def test_light_linking_hides_an_area_light_from_an_excluded_mirror(addon, tmp_path):
+    """sphere_mirror plus a 1 m area light seen in the mirror: with the
+    Mirror excluded from the area light's linking, Cycles (rendered here,
+    32 spp) no longer shows its image, and Lightcuts alike
+    (specular.area_radiance's receiver); the bulb's and spot's stay."""
+    scene = specular_scenes.build_scene("sphere_mirror")
+    panel = bpy.data.lights.new("Panel", "AREA")
+    panel.energy, panel.size = 400.0, 1.0
+    ob = bpy.data.objects.new("Panel", panel)
+    ob.location = (-0.8, -1.5, 1.4)
+    ob.rotation_euler = (math.radians(90), 0.0, 0.0)     # facing the mirror (its -Z along +y)
+    scene.collection.objects.link(ob)
+    bpy.context.view_layer.update()
+    before = _render_linked(scene, tmp_path / "cycles_unlinked.exr", 32)
+    coll = bpy.data.collections.new("PanelReceivers")
+    coll.objects.link(bpy.data.objects["Mirror"])
+    coll.collection_objects[0].light_linking.link_state = "EXCLUDE"
+    ob.light_linking.receiver_collection = coll
+    cycles = _render_linked(scene, tmp_path / "cycles_linked.exr", 32)
+    ours = _render_linked(scene, tmp_path / "lightcuts_linked.exr")
+    bright = before > 10.0
+    gone_cycles, gone_ours = bright & (cycles < 5.0), bright & (ours < 5.0)
+    print(f"linked area light: {bright.sum()} bright px, gone in Cycles {gone_cycles.sum()}, in Lightcuts "
+          f"{gone_ours.sum()}, the same {(gone_cycles == gone_ours)[bright].mean():.3f}")
+    assert 10 <= gone_cycles.sum() < bright.sum()
+    assert (gone_cycles == gone_ours)[bright].mean() > 0.95
+    engine = importlib.import_module(addon.__name__ + ".engine")
     assert not [m for level, m in engine.LAST_RENDER["reports"] if "linking does not hide" in m]

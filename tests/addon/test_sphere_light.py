@@ -141,9 +141,9 @@ def test_soft_falloff_and_spot_radius_are_exported(addon):
 
 
 def test_linked_shapes_not_hidden_are_named(addon):
-    """Light linking that excludes objects: a point light's sphere is hidden
-    from their reflections (no warning); an area light's and a sun's shapes
-    are not, and a warning names them."""
+    """Light linking that excludes objects: a point light's sphere and an
+    area light's shape are hidden from their reflections (no warning); a
+    sun's disk is not, and a warning names it."""
     scene = sphere_scenes.build_sphere_scene(soft=True)
     coll = bpy.data.collections.new("Receivers")
     coll.objects.link(bpy.data.objects["BoxA"])
@@ -159,5 +159,5 @@ def test_linked_shapes_not_hidden_are_named(addon):
     bpy.context.view_layer.update()
     _, warnings = check_units.lights_mod.export_lights(bpy.context.evaluated_depsgraph_get(), 1024, 0)
     named = [w for w in warnings if "light linking does not hide" in w]
-    assert any("LinkedArea" in w for w in named) and any("LinkedSun" in w for w in named), warnings
-    assert not any("PointWarm" in w for w in named), warnings
+    assert any("LinkedSun" in w for w in named), warnings
+    assert not any("PointWarm" in w or "LinkedArea" in w for w in named), warnings
