@@ -265,6 +265,10 @@ def _emit(scene, n: int, rng: np.random.Generator, offset: float):
     phi = np.concatenate([powers[k] for k in kinds])                  # (L,3)
     group = np.repeat(np.arange(3), [powers[k].shape[0] for k in kinds])
     weight = phi @ _LUM64                                            # lum(Phi_l)
+    from .lightsets import particle_rules
+    rules = particle_rules(scene)
+    if rules is not None:   # (a light whose Ray Visibility > Diffuse is off lights no diffuse bounce)
+        weight = np.where(rules[1], weight, 0.0)
     total = float(weight.sum())
     counts_per_kind = {k: 0 for k in kinds}
     if n <= 0 or not total > 0:
@@ -387,6 +391,9 @@ def _trace(scene, tracer, n, bounces, rng, russian_roulette, offset, geo_normals
     every bounce (cancel.check)."""
     origin, direction, power, per_kind, source = _emit(scene, n, rng, offset)
     out_pos, out_nrm, out_int, out_bounce, out_src = [], [], [], [], []
+    from .lightsets import particle_rules
+    rules = particle_rules(scene)
+    linked = rules is not None and rules[2] is not None and scene.tri_object is not None
     per_bounce = []
     for bounce in range(1, bounces + 1):
         if origin.shape[0] == 0:
@@ -411,12 +418,17 @@ def _trace(scene, tracer, n, bounces, rng, russian_roulette, offset, geo_normals
         reflected = rho * arriving                                     # flux leaving: rho Phi
         info["flux_reflected"] = reflected.sum(0)
         keep = np.flatnonzero(reflected.max(1) > 0)                    # black surfaces absorb
-        out_pos.append(p[keep])
-        out_nrm.append(ng[keep])
-        out_int.append(reflected[keep] / math.pi)                      # J = rho Phi / pi
-        out_bounce.append(np.full(keep.size, bounce, np.int8))
-        out_src.append(source[keep])
-        info["vpls"] = int(keep.size)
+        vpl = keep
+        if linked:
+            # light linking: a VPL only on its light's receivers (the particle goes on)
+            obj = np.asarray(scene.tri_object, np.int64)[tri[keep]]
+            vpl = keep[rules[2][rules[0][source[keep]], obj]]
+        out_pos.append(p[vpl])
+        out_nrm.append(ng[vpl])
+        out_int.append(reflected[vpl] / math.pi)                       # J = rho Phi / pi
+        out_bounce.append(np.full(vpl.size, bounce, np.int8))
+        out_src.append(source[vpl])
+        info["vpls"] = int(vpl.size)
         per_bounce.append(info)
         if bounce == bounces:
             break

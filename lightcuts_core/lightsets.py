@@ -341,6 +341,34 @@ class LightSets:
         return subset_tracer(tracer, self.blocker_masks[shadow_class - 1])
 
 
+def light_source_sets(scene) -> np.ndarray | None:
+    """(L,) int32 the set of each light in the order VPLs.source counts them
+    (omni, oriented before any VPL, directional), None without light sets."""
+    rules = LightSets.of(scene)
+    if rules is None:
+        return None
+    return np.concatenate([rules.set_of["omni"], rules.set_of["oriented"][:scene.n_oriented - int(scene.n_vpl)],
+                           rules.set_of["directional"]]).astype(np.int32)
+
+
+def particle_rules(scene):
+    """What the VPLs' particles follow of the light sets, as Cycles' paths
+    do (a VPL at a point x stands for paths whose light, sampled at x,
+    reaches x's diffuse lobe): (sets (L,) int32 of light_source_sets,
+    emits (L,) bool the lights whose light reaches diffuse lobes (Ray
+    Visibility > Diffuse on), receives (S+1,O+1) bool or None: a VPL of a
+    light of set s on object o only where receives[s, o] (light linking)).
+    None without light sets."""
+    sets = light_source_sets(scene)
+    if sets is None:
+        return None
+    rules = LightSets.of(scene)
+    emits = np.ones(sets.shape[0], bool)
+    if rules.lobes is not None:
+        emits = (rules.lobes[sets] & SET_NO_DIFFUSE) == 0
+    return sets, emits, rules.receives
+
+
 def vpl_groups(scene, source) -> np.ndarray | None:
     """(N,) int32 the light group of each VPL's light (VPLs.source: an index
     into the omni, oriented and directional lights of ``scene``, before its
@@ -349,9 +377,7 @@ def vpl_groups(scene, source) -> np.ndarray | None:
     if source is None or scene.light_set_group is None or not np.any(np.asarray(scene.light_set_group) >= 0):
         return None
     rules = LightSets.of(scene)
-    sets = np.concatenate([rules.set_of["omni"], rules.set_of["oriented"][:scene.n_oriented - int(scene.n_vpl)],
-                           rules.set_of["directional"]])
-    return rules.group[sets[np.asarray(source, np.int64)]].astype(np.int32)
+    return rules.group[light_source_sets(scene)[np.asarray(source, np.int64)]].astype(np.int32)
 
 
 def of(scene) -> LightSets | None:

@@ -18,14 +18,15 @@ change a Cycles render are named:
   VPLs of the whole scene; lightcuts_core.shadow_catcher), (Holdout, Shadow
   Catcher, of objects and collections, light and
   shadow linking and light groups of lights and emissive objects are
-  honoured: linking.py; with indirect light on, a light's linking applies
-  to its direct light only), Ray Visibility (Volume Scatter
+  honoured: linking.py; with indirect light on, a light's shadow linking
+  applies to its direct light only, its VPLs follow its light linking),
+  Ray Visibility (Volume Scatter
   off; Diffuse off with indirect light on, as diffuse rays exist only then;
   Camera, Shadow, Glossy and Transmission are honoured), hair particle systems; lights: Ray
   Visibility Volume Scatter off (Camera, Diffuse, Glossy and Transmission
   are honoured: the shapes of area lights and of point and spot lights of
   radius > 0 are drawn for the rays that see them, Diffuse and Glossy off
-  for direct light; Cast Shadow is honoured, and Ray Visibility > Shadow of
+  for direct light and its VPLs; Cast Shadow is honoured, and Ray Visibility > Shadow of
   a light changes nothing in Cycles either).
 - materials: a Volume or Displacement input connected on the Material
   Output; the world: a Volume input connected.
@@ -145,13 +146,12 @@ def _object_settings(ob, indirect: bool, warnings, motion: bool = False):
                             "(virtual point lights) in its shadows' ratio is that of the whole scene, not "
                             "of the catchers alone as in Cycles")
     linking = getattr(ob, "light_linking", None)
-    if linking is not None and is_light and indirect and (
-            linking.receiver_collection is not None or linking.blocker_collection is not None):
-        warnings.append(f"Light '{name}': its light and shadow linking apply to its direct light; the "
-                        "indirect light (virtual point lights) reaches and is blocked by every object")
-    if is_light and indirect and not (getattr(ob, "visible_diffuse", True) and getattr(ob, "visible_glossy", True)):
-        warnings.append(f"Light '{name}': Ray Visibility > Diffuse / Glossy off applies to its direct light; "
-                        "its indirect light (virtual point lights) still reaches every surface")
+    # (with indirect light, a light's receivers (light linking) and its Ray
+    # Visibility > Diffuse / Glossy are honoured by its VPLs too:
+    # lightcuts_core.lightsets.particle_rules; its blockers are not)
+    if linking is not None and is_light and indirect and linking.blocker_collection is not None:
+        warnings.append(f"Light '{name}': its shadow linking applies to its direct light; the particles of "
+                        "its indirect light (virtual point lights) are blocked by every object")
     # (light and shadow linking and light groups of lights and of emissive
     # objects are honoured: linking.py; but an emitter seen is not in its group)
     group = getattr(ob, "lightgroup", "")

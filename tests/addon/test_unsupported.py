@@ -36,22 +36,16 @@ def _set_catcher_indirect(scene):
 
 
 def _set_linking_indirect(scene):
-    coll = _collection(scene, "Receivers")
-    bpy.data.objects["Light"].light_linking.receiver_collection = coll
+    # (light linking's receivers are honoured by the VPLs too; shadow linking is not)
+    coll = _collection(scene, "Blockers")
+    bpy.data.objects["Light"].light_linking.blocker_collection = coll
     scene.lightcuts.use_indirect = True
-    return ("Light", "linking", "direct light")
+    return ("Light", "shadow linking", "direct light")
 
 
 def _set_volume_visibility(scene):
     bpy.data.objects["Box"].visible_volume_scatter = False
     return ("Box", "Volume Scatter")
-
-
-def _set_light_diffuse_visibility(scene):
-    # (honoured for direct light; with indirect light on, named)
-    scene.lightcuts.use_indirect = True
-    bpy.data.objects["Light"].visible_diffuse = False
-    return ("Light", "Diffuse")
 
 
 def _principled(scene, name, key, value):
@@ -148,7 +142,6 @@ def _set_pass_vector(scene):
 KINDS = {f.__name__[5:]: f for f in (
     _set_catcher_motion, _set_catcher_indirect, _set_linking_indirect, _set_volume_visibility,
     _set_principled_anisotropic, _set_principled_diffuse_roughness,
-    _set_light_diffuse_visibility,
     _set_diffuse_visibility_indirect, _set_object_light_group, _set_rolling_shutter,
     _set_dof_ratio, _set_volume_material, _set_world_volume,
     _set_displacement, _set_hair, _set_volume_object, _set_pass_vector)}
@@ -232,6 +225,14 @@ def test_light_groups_with_indirect_light_are_honoured(empty_scene):
     bpy.data.objects["Light"].lightgroup = "Key"
     empty_scene.lightcuts.use_indirect = True
     assert not [w for w in _warnings(empty_scene) if "light group" in w]
+    # (the VPLs follow a light's receivers and Ray Visibility > Diffuse / Glossy too)
+    bpy.data.objects["Light"].light_linking.receiver_collection = _collection(empty_scene, "Receivers",
+                                                                              bpy.data.objects["Box"])
+    bpy.data.objects["Light"].visible_diffuse = False
+    bpy.data.objects["Light"].visible_glossy = False
+    assert _warnings(empty_scene) == []
+    bpy.data.objects["Light"].visible_diffuse = True
+    bpy.data.objects["Light"].light_linking.receiver_collection = None
     empty_scene.render.resolution_x, empty_scene.render.resolution_y = 24, 18
     record = render_lightcuts(empty_scene)
     assert record["error"] is None, record["reports"]

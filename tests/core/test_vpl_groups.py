@@ -72,3 +72,39 @@ def test_vpls_carry_their_lights_group():
         want = alone.radiance - alone.emission
         np.testing.assert_allclose(res.light_groups[..., g, :], want, rtol=2e-5, atol=1e-6 * want.max())
     assert res.indirect.max() > 0.05 * res.radiance.max()      # (the indirect light is there to be split)
+
+
+def test_vpls_follow_their_lights_linking_and_diffuse_visibility():
+    """Light linking: the lights of set 0 light only the floor, so their
+    VPLs lie on the floor only (their particles still bounce on; a VPL at x
+    stands for the paths whose light sampled at x lights x, as in Cycles);
+    set 1's lights have Ray Visibility > Diffuse off: they leave no VPL.
+    The lights of set 2 (plain) leave VPLs everywhere."""
+    scene = testscenes.room_with_mixed_lights(n_omni=60, n_oriented=60, n_sun=6, n_sky=18, width=16, height=12)
+    floor = scene.tri_material == testscenes._MAT["floor"]
+    floor_z = float(scene.tri_vertices[floor][..., 2].mean())
+    assert floor.any() and not floor.all() and np.ptp(scene.tri_vertices[floor][..., 2]) < 1e-6
+    scene.tri_object = np.where(floor, 0, 1).astype(np.int32)
+    scene.object_names = ("floor", "rest")
+    scene.object_pass_index = np.array([1, 2], np.int32)
+    for kind, count in (("omni", scene.n_omni), ("oriented", scene.n_oriented),
+                        ("directional", scene.n_directional)):
+        setattr(scene, f"light_set_{kind}", (np.arange(count) % 3).astype(np.int32))
+    scene.light_set_flags = np.array([lightsets.SET_SHADOW, lightsets.SET_SHADOW | lightsets.SET_NO_DIFFUSE,
+                                      lightsets.SET_SHADOW], np.int32)
+    scene.light_set_receivers = np.array([[1, 0], [1, 1], [1, 1]], bool)
+    scene = scene.validate()
+    from lightcuts_core.instant_radiosity import generate_vpls
+    from lightcuts_core.raytrace import Tracer
+    tracer = Tracer(scene.tri_vertices)
+    try:
+        vpls = generate_vpls(scene, tracer, 2000, bounces=2, seed=3)
+    finally:
+        tracer.close()
+    sets = lightsets.light_source_sets(scene)[vpls.source]
+    on_floor = np.abs(vpls.position[:, 2] - floor_z) < 1e-4
+    assert (sets == 0).sum() > 50 and (sets == 2).sum() > 50
+    assert on_floor[sets == 0].all()
+    assert not on_floor[sets == 2].all()                 # (plain lights: the walls too)
+    assert not np.any(sets == 1)
+    assert np.any(vpls.bounce[sets == 0] == 2)           # (particles of set 0 bounced on)
