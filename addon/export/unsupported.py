@@ -152,6 +152,9 @@ def _object_settings(ob, indirect: bool, warnings, motion: bool = False):
     if linking is not None and is_light and indirect and linking.blocker_collection is not None:
         warnings.append(f"Light '{name}': its shadow linking applies to its direct light; the particles of "
                         "its indirect light (virtual point lights) are blocked by every object")
+    if is_light and indirect and not getattr(getattr(ob, "data", None), "use_shadow", True):
+        warnings.append(f"Light '{name}': Cast Shadow off applies to its direct light; its indirect light "
+                        "(virtual point lights) leaves only the surfaces its particles reach first")
     # (light and shadow linking and light groups of lights and of emissive
     # objects are honoured: linking.py; but an emitter seen is not in its group)
     group = getattr(ob, "lightgroup", "")

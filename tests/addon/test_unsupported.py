@@ -43,6 +43,13 @@ def _set_linking_indirect(scene):
     return ("Light", "shadow linking", "direct light")
 
 
+def _set_light_no_shadow_indirect(scene):
+    # (honoured for direct light; with indirect light on, named)
+    bpy.data.objects["Light"].data.use_shadow = False
+    scene.lightcuts.use_indirect = True
+    return ("Light", "Cast Shadow", "particles")
+
+
 def _set_volume_visibility(scene):
     bpy.data.objects["Box"].visible_volume_scatter = False
     return ("Box", "Volume Scatter")
@@ -140,7 +147,7 @@ def _set_pass_vector(scene):
 
 
 KINDS = {f.__name__[5:]: f for f in (
-    _set_catcher_motion, _set_catcher_indirect, _set_linking_indirect, _set_volume_visibility,
+    _set_catcher_motion, _set_catcher_indirect, _set_linking_indirect, _set_light_no_shadow_indirect, _set_volume_visibility,
     _set_principled_anisotropic, _set_principled_diffuse_roughness,
     _set_diffuse_visibility_indirect, _set_object_light_group, _set_rolling_shutter,
     _set_dof_ratio, _set_volume_material, _set_world_volume,
