@@ -113,9 +113,9 @@ class LinkedShapes:
         return (s < 0) | self.receives[np.maximum(s, 0), obj]
 
 
-def linked_receives(scene, oriented_light) -> LinkedShapes | None:
-    """The LinkedShapes of shapes whose light is the oriented light
-    oriented_light (N,) int (-1 none), or None when light linking excludes
+def linked_receives(scene, oriented_light, kind: str = "oriented") -> LinkedShapes | None:
+    """The LinkedShapes of shapes whose light is the light oriented_light
+    (N,) int (-1 none) of that kind, or None when light linking excludes
     no object (or no shape has a light)."""
     from .lightsets import LightSets
     rules = LightSets.of(scene)
@@ -124,7 +124,7 @@ def linked_receives(scene, oriented_light) -> LinkedShapes | None:
     oriented_light = np.asarray(oriented_light)
     own = oriented_light >= 0
     shape_set = np.full(oriented_light.shape[0], -1, np.int32)
-    shape_set[own] = rules.set_of["oriented"][oriented_light[own]]
+    shape_set[own] = rules.set_of[kind][oriented_light[own]]
     return LinkedShapes(shape_set, rules.receives)
 
 
@@ -249,10 +249,13 @@ def _candidates(scene, shapes, o, d, t_end):
     return pair // shapes.size, shapes[pair % shapes.size]
 
 
-def sun_radiance(scene, direction, ray_kind) -> np.ndarray:
+def sun_radiance(scene, direction, ray_kind, receiver=None) -> np.ndarray:
     """(R,3) float64 radiance of the suns' disks seen along R escaping rays
     (direction (R,3) unit; ray_kind (R,) AREA_* bits): the sum over the
-    suns with dot(d, sun) >= cos_half whose visibility includes the ray's."""
+    suns with dot(d, sun) >= cos_half whose visibility includes the ray's;
+    receiver (R,) int or None: the object each ray left (-1: the camera),
+    light linking hiding a sun from the objects it excludes (its set:
+    Scene.sun_light's directional light)."""
     n_rays = direction.shape[0]
     out = np.zeros((n_rays, 3))
     sun = getattr(scene, "sun_direction", None)
@@ -260,4 +263,9 @@ def sun_radiance(scene, direction, ray_kind) -> np.ndarray:
         return out
     cos = direction.astype(np.float64) @ sun.astype(np.float64).T                  # (R, Nu)
     seen = (cos >= scene.sun_cos_half[None, :]) & ((scene.sun_visibility[None, :] & ray_kind[:, None]) != 0)
+    if receiver is not None:
+        linked = linked_receives(scene, getattr(scene, "sun_light", None), "directional")
+        if linked is not None:
+            r, k = np.nonzero(seen)
+            seen[r, k] = linked.sees(k, np.asarray(receiver)[r])
     return seen.astype(np.float64) @ scene.sun_radiance.astype(np.float64)

@@ -180,6 +180,7 @@ _OPTIONAL_SUN_ARRAYS = {
     "sun_cos_half": (np.float32, ("Nu",)),
     "sun_radiance": (np.float32, ("Nu", 3)),
     "sun_visibility": (np.int32, ("Nu",)),
+    "sun_light": (np.int32, ("Nu",)),     # one of its directional lights (its light set), -1 none
 }
 # The solid angle (sr) each directional light stands for (a sky's or a wide
 # sun's sample; 0 = one exact direction), added within version 1: the Phong
@@ -315,6 +316,7 @@ class Scene:
     sun_cos_half: np.ndarray | None = None          # (Nu,)
     sun_radiance: np.ndarray | None = None          # (Nu,3)
     sun_visibility: np.ndarray | None = None        # (Nu,) AREA_* bits
+    sun_light: np.ndarray | None = None             # (Nu,) int32 one of its directional lights, -1 none
     # The world's environment map seen by escaping rays (_OPTIONAL_WORLD_ENV).
     world_env_image: np.ndarray | None = None       # (H,W,3) row 0 at the top
     world_env_lookup: np.ndarray | None = None      # (3,3) map-from-world
@@ -428,6 +430,8 @@ class Scene:
             setattr(self, name, arr)
         if self.area_center is not None and self.area_light is None:   # (absent: none)
             self.area_light = np.full(np.shape(self.area_center)[:1], -1, np.int32)
+        if self.sun_direction is not None and self.sun_light is None:
+            self.sun_light = np.full(np.shape(self.sun_direction)[:1], -1, np.int32)
         if self.sphere_center is not None:
             for name in ("sphere_first", "sphere_count"):   # (absent: no oriented lights of their own)
                 if getattr(self, name) is None:
@@ -442,6 +446,9 @@ class Scene:
                              f"[0, {lamps}) (the oriented lights before the VPLs)")
         if self.area_light.size and (self.area_light.min() < -1 or self.area_light.max() >= max(lamps, 0)):
             raise SceneError(f"area_light: must lie in [-1, {lamps}) (an oriented light before the VPLs)")
+        n_dir = self.directional_direction.shape[0]
+        if self.sun_light.size and (self.sun_light.min() < -1 or self.sun_light.max() >= n_dir):
+            raise SceneError(f"sun_light: must lie in [-1, {n_dir}) (a directional light)")
         n_dir = self.directional_direction.shape[0]
         for name, fill in _OPTIONAL_DIRECTIONAL.items():
             value = getattr(self, name)

@@ -412,7 +412,8 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
             np.add.at(background, sample[m], beta[m] * seen_bg[:, None]
                       * (world if getattr(scene, "world_env_image", None) is None
                          else background_radiance(scene, dirn[m])))
-            np.add.at(emission, sample[m], beta[m] * sun_radiance(scene, dirn[m], seen_kind[m]))   # suns' disks
+            left = None if receiver is None else receiver[m]
+            np.add.at(emission, sample[m], beta[m] * sun_radiance(scene, dirn[m], seen_kind[m], left))   # suns' disks
             s = m[straight[m]]
             np.add.at(escaped, sample[s], beta[s].mean(1))
         hit, points, surf = surface_points(scene, tri_normal_geo, org, dirn, hits)

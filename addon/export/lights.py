@@ -247,9 +247,9 @@ def _shape_link_warning(ob, name, seen) -> str | None:
     """A warning when the light's linking excludes objects (a receiver
     collection) and its shape is seen by reflections or refractions
     (``seen`` AREA_* bits) that the engine does not hide from the excluded
-    objects as Cycles does (suns, a spot with an IES Texture; point and
-    spot spheres and area lights are hidden: light_shapes.sphere_radiance,
-    specular.area_radiance)."""
+    objects as Cycles does (a spot with an IES Texture and a radius; point
+    and spot spheres, area lights and suns are hidden:
+    light_shapes.sphere_radiance, sun_radiance, specular.area_radiance)."""
     linking = getattr(ob, "light_linking", None)
     if linking is None or getattr(linking, "receiver_collection", None) is None:
         return None
@@ -396,10 +396,7 @@ def export_lights(depsgraph, light_budget: int, seed: int):
                 irradiance = irradiance * math.pi * math.sin(half) ** 2
             if angle > 0 and getattr(getattr(light, "cycles", None), "use_multiple_importance_sampling", True):
                 # its disk, seen by escaping rays (Scene.sun_*): L = E / (pi sin^2(half))
-                w = _shape_link_warning(ob, name, _seen_by(ob, light))
-                if w:
-                    warnings.append(w)
-                sun_disks.append(dict(direction=direction, cos_half=math.cos(half),
+                sun_disks.append(dict(sun=len(suns), direction=direction, cos_half=math.cos(half),
                                       radiance=irradiance / (math.pi * math.sin(half) ** 2),
                                       visibility=_seen_by(ob, light)))
             if angle > 0:
@@ -487,7 +484,7 @@ def export_lights(depsgraph, light_budget: int, seed: int):
             arrays["sphere_" + field] = np.asarray([sh[field] for sh in shapes],
                                                    np.int32 if field in ("disk", "visibility", "first", "count") else np.float32)
     if sun_disks:
-        for field in sun_disks[0]:
+        for field in [f for f in sun_disks[0] if f != "sun"]:
             arrays["sun_" + field] = np.asarray([d[field] for d in sun_disks],
                                                 np.int32 if field == "visibility" else np.float32)
     if suns:
@@ -505,5 +502,8 @@ def export_lights(depsgraph, light_budget: int, seed: int):
         arrays["keys_directional"] = np.repeat(key_index(suns), [p[0].shape[0] for p in parts]).astype(np.int32)
         arrays["directional_direction"] = np.ascontiguousarray(np.concatenate([p[0] for p in parts]), np.float32)
         arrays["directional_irradiance"] = np.ascontiguousarray(np.concatenate([p[1] for p in parts]), np.float32)
+        if sun_disks:   # each disk's first directional light (its light set: light linking of the disk)
+            first = np.concatenate([[0], np.cumsum([p[0].shape[0] for p in parts])])
+            arrays["sun_light"] = np.int32([first[d["sun"]] for d in sun_disks])
     arrays["light_keys"] = list(keys)
     return arrays, collapse_instance_warnings(warnings)

@@ -281,3 +281,23 @@ def test_light_linking_hides_an_area_light_from_an_excluded_mirror(addon, tmp_pa
     assert (gone_cycles == gone_ours)[bright].mean() > 0.95
     engine = importlib.import_module(addon.__name__ + ".engine")
     assert not [m for level, m in engine.LAST_RENDER["reports"] if "linking does not hide" in m]
+
+
+def test_light_linking_hides_a_sun_from_an_excluded_mirror(addon, tmp_path):
+    """sun_mirror with the FloorMirror excluded from the Sun's linking:
+    Cycles (rendered here, 32 spp) no longer shows the sun's disk in it, and
+    Lightcuts alike (light_shapes.sun_radiance's receiver)."""
+    ref = _reference("sun_mirror")
+    disk = ref @ LUMINANCE > 10.0
+    scene = specular_scenes.build_scene("sun_mirror")
+    coll = bpy.data.collections.new("SunReceivers")
+    coll.objects.link(bpy.data.objects["FloorMirror"])
+    coll.collection_objects[0].light_linking.link_state = "EXCLUDE"
+    bpy.data.objects["Sun"].light_linking.receiver_collection = coll
+    cycles = _render_linked(scene, tmp_path / "cycles_linked.exr", 32)
+    ours = _render_linked(scene, tmp_path / "lightcuts_linked.exr")
+    gone_cycles, gone_ours = disk & (cycles < 5.0), disk & (ours < 5.0)
+    print(f"linked sun: {disk.sum()} disk px, gone in Cycles {gone_cycles.sum()}, in Lightcuts "
+          f"{gone_ours.sum()}, the same {(gone_cycles == gone_ours)[disk].mean():.3f}")
+    assert gone_cycles.sum() >= 0.9 * disk.sum()
+    assert (gone_cycles == gone_ours)[disk].mean() > 0.95

@@ -141,9 +141,10 @@ def test_soft_falloff_and_spot_radius_are_exported(addon):
 
 
 def test_linked_shapes_not_hidden_are_named(addon):
-    """Light linking that excludes objects: a point light's sphere and an
-    area light's shape are hidden from their reflections (no warning); a
-    sun's disk is not, and a warning names it."""
+    """Light linking that excludes objects: a point light's sphere, an area
+    light's shape and a sun's disk are hidden from their reflections (no
+    warning); they carry their light (Scene.sphere_first, area_light,
+    sun_light)."""
     scene = sphere_scenes.build_sphere_scene(soft=True)
     coll = bpy.data.collections.new("Receivers")
     coll.objects.link(bpy.data.objects["BoxA"])
@@ -159,5 +160,9 @@ def test_linked_shapes_not_hidden_are_named(addon):
     bpy.context.view_layer.update()
     _, warnings = check_units.lights_mod.export_lights(bpy.context.evaluated_depsgraph_get(), 1024, 0)
     named = [w for w in warnings if "light linking does not hide" in w]
-    assert any("LinkedSun" in w for w in named), warnings
-    assert not any("PointWarm" in w or "LinkedArea" in w for w in named), warnings
+    assert not named, warnings
+    arrays, _ = check_units.lights_mod.export_lights(bpy.context.evaluated_depsgraph_get(), 1024, 0)
+    k = int(arrays["sun_light"][0])
+    np.testing.assert_allclose(arrays["directional_direction"][k] @ np.array(sun.matrix_world)[:3, 2], 1.0,
+                               atol=0.01)          # one of the sun's own directions
+    assert arrays["area_light"].shape == (1,) and arrays["area_light"][0] >= 0
