@@ -140,8 +140,11 @@ class RenderSettings:
     # The glossy bounce (specular.py): reflection rays sampled from each GGX
     # lobe rougher than a mirror at a path's first glossy bounce (later
     # bounces: one), their hits shaded by Lightcuts; 0: none (the lobe is
-    # lit by the lights alone). docs/MATERIALS.md, "Glossy bounce".
-    glossy_samples: int = _setting(4, 0, 1024)
+    # lit by the lights alone). docs/MATERIALS.md, "Glossy bounce". Default
+    # 8: with the secondary points against their pixel (pixel_threshold)
+    # 8 costs less than 4 did before, for a quarter less noise
+    # (docs/PERFORMANCE.md, "The glossy bounce's cuts against the pixel").
+    glossy_samples: int = _setting(8, 0, 1024)
 
     def path_limits(self):
         """specular.PathLimits of these settings."""
