@@ -273,7 +273,11 @@ def ggx_d_bound(cos_lobe_ub, a2_lo, a2_hi=None):
     if a2_hi is not None:
         u = np.clip(s2 / np.maximum(1 - s2, np.float32(1e-30)), a2_lo, a2_hi)
     den = u + (1 - u) * s2
-    return u / (np.float32(np.pi) * den * den)
+    # Rows without a GGX lobe (a2 = 0) at s2 = 0 give 0 / 0; the callers zero
+    # those rows (bounds._glossy_lobe: d[~gsel] = 0; blockcuts: GGX rows only,
+    # a2 > 0), so the NaN is never a bound: no warning for it.
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return u / (np.float32(np.pi) * den * den)
 
 
 # The dielectric Fresnel F_d(c, eta) decreases in c on [0, 1] for eta in
