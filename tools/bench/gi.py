@@ -2,14 +2,17 @@
 
     .venv/bin/python -m tools.bench.gi [--scale 50] [--samples 16,64,256]
         [--ref-samples 1024] [--diffuse] [--visibility-grid] [--cache DIR] [--blend FILE] [--save DIR]
+        [--vpl-clamp M] [--compensation K]
 
 On blend_scenes/conference.blend (24 area lights, Lightcuts light budget
 4,000; 640 x 480 at --scale 100), all in one run:
 
 1. Lightcuts direct only and with indirect light (``use_indirect``, the
    automatic VPL budget 8 x 4,000 = about 32,000 VPLs, 4 bounces, automatic
-   clamp; plain cuts unless --visibility-grid): cut size, time, VPLs, the
-   share of the VPLs' light the clamp removes;
+   clamp and its compensation of K rays per point unless --vpl-clamp /
+   --compensation; plain cuts unless --visibility-grid): cut size, time,
+   VPLs, the share of the VPLs' light the clamp removes (before its
+   compensation);
 2. a converged Cycles render with bounces (diffuse 4 = max bounces, glossy
    and transmission 0, no clamping, pixel-centre Gaussian 0.01 px filter as
    the Lightcuts engine's 1 sample per pixel, no denoising or adaptive
@@ -27,6 +30,8 @@ On blend_scenes/conference.blend (24 area lights, Lightcuts light budget
    sweep point of nearest error ("Cycles at equal error"), both for the
    corrected RMSE and for the mean relative error over the pixels brighter
    than 1% of the mean (the tests' measure, less dominated by a few pixels).
+   How concentrated each image's error is: the share of the squared error
+   held by its worst 1% and 0.1% of the pixels.
 
 Times are wall-clock seconds of bpy.ops.render.render for Cycles (scene sync
 and BVH included) and the engine's total for Lightcuts (export included) on
@@ -150,6 +155,8 @@ def render_lightcuts(args, use_indirect, tmp):
     scene.lightcuts.use_indirect = bool(use_indirect)
     scene.lightcuts.indirect_bounces = int(args.bounces)
     scene.lightcuts.vpl_budget = int(args.vpl_budget)
+    if args.vpl_clamp is not None:
+        scene.lightcuts.vpl_clamp = float(args.vpl_clamp)
     if args.compensation is not None:
         scene.lightcuts.vpl_compensation = int(args.compensation)
     scene.lightcuts.use_visibility_grid = bool(args.visibility_grid)   # explicit: plain cuts by default
@@ -213,6 +220,8 @@ def main(argv=None):
                         help="samples of the converged Cycles render (two seeds of half each)")
     parser.add_argument("--bounces", type=int, default=4, help="diffuse bounces (both renderers)")
     parser.add_argument("--vpl-budget", type=int, default=0, help="Lightcuts VPL budget (0 = auto)")
+    parser.add_argument("--vpl-clamp", type=float, default=None,
+                        help="Lightcuts' VPL clamp distance in metres (default: the engine's, 2%% of the diagonal)")
     parser.add_argument("--compensation", type=int, default=None,
                         help="Lightcuts' clamp compensation rays per point (default: the engine's)")
     parser.add_argument("--threads", type=int, default=2, help="Cycles render threads")
