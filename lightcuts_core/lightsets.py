@@ -16,6 +16,7 @@ object and adds to no light group):
 | ``light_set_receivers`` | (S,O) bool | the objects its lights light (light linking) |
 | ``light_set_blockers`` | (S,O) bool | the objects that block its shadow rays (shadow linking) |
 | ``object_visibility`` | (O,) int32 | ``OBJECT_CAMERA``: camera rays see it; ``OBJECT_SHADOW``: it blocks shadow rays; ``OBJECT_HOLDOUT``: a holdout; ``OBJECT_CATCHER``: a shadow catcher (shadow_catcher.py); ``OBJECT_NO_GLOSSY`` / ``OBJECT_NO_TRANSMISSION``: glossy (mirror) / transmission (refracted) rays do not see it (set = hidden, so files without the bits see it) |
+| ``object_emission_set`` | (O,) int32 | the set of each object's emission (its emissive triangles' oriented lights), -1: none; light linking hides an emitter from the rays leaving the objects its set does not light (specular.py, as Cycles) |
 | ``light_group_names`` | tuple of G str | the light groups (their passes: ``RenderResult.light_groups``) |
 | ``world_light_group`` | int | the group whose pass holds the world background the camera sees (-1: none) |
 | ``vpl_light_group`` | (n_vpl,) int32 | the light group of each VPL's light (``vpl_groups``; -1 none), None without groups |
@@ -100,7 +101,7 @@ OBJECT_NO_GLOSSY, OBJECT_NO_TRANSMISSION = 16, 32
 # Scene fields (name -> dtype) of the light sets, None when absent
 SET_ARRAYS = {"light_set_omni": np.int32, "light_set_oriented": np.int32, "light_set_directional": np.int32,
               "light_set_flags": np.int32, "light_set_group": np.int32, "light_set_receivers": bool,
-              "light_set_blockers": bool, "object_visibility": np.int32}
+              "light_set_blockers": bool, "object_visibility": np.int32, "object_emission_set": np.int32}
 
 
 class LightSetError(ValueError):
@@ -131,12 +132,14 @@ def validate(scene) -> None:
                 "light_set_directional": (scene.n_directional,),
                 "light_set_flags": (n_sets,), "light_set_group": (n_sets,),
                 "light_set_receivers": (n_sets, n_objects), "light_set_blockers": (n_sets, n_objects),
-                "object_visibility": (n_objects,)}[name]
+                "object_visibility": (n_objects,), "object_emission_set": (n_objects,)}[name]
         if arr.shape != want:
             raise LightSetError(f"{name}: expected shape {want}, got {arr.shape}")
         if name.startswith("light_set_") and name[10:] in ("omni", "oriented", "directional") and arr.size \
                 and (arr.min() < 0 or arr.max() >= n_sets):
             raise LightSetError(f"{name}: set indices must lie in [0, {n_sets})")
+        if name == "object_emission_set" and arr.size and (arr.min() < -1 or arr.max() >= n_sets):
+            raise LightSetError(f"object_emission_set: set indices must lie in [-1, {n_sets})")
         if name == "light_set_group" and arr.size and (
                 arr.min() < -1 or arr.max() >= len(scene.light_group_names)):
             raise LightSetError(f"light_set_group: group indices must lie in [-1, "

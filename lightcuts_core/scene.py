@@ -333,6 +333,7 @@ class Scene:
     light_set_receivers: np.ndarray | None = None    # (S,O) bool objects lit (light linking)
     light_set_blockers: np.ndarray | None = None     # (S,O) bool objects blocking (shadow linking)
     object_visibility: np.ndarray | None = None      # (O,) int32 lightsets.OBJECT_* bits
+    object_emission_set: np.ndarray | None = None    # (O,) int32 the set of its emission, -1 none
     # (n_vpl,) int32 the light group of each VPL's light (-1 none), set by
     # instant_radiosity.with_vpls when the lights have groups (not saved:
     # VPLs exist only during a render); None = no group

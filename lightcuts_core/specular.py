@@ -428,6 +428,13 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
         lit = np.flatnonzero(surf.emission.max(1) > 0)
         if lit.size and not glossy_gather.emission:
             lit = lit[sees[hit][lit]]
+        if lit.size and receiver is not None and getattr(scene, "object_emission_set", None) is not None:
+            # light linking: an emitter is not seen by the rays leaving the
+            # objects its set does not light (Cycles' light_link_object_match)
+            from .light_shapes import LinkedShapes
+            tri_object = np.asarray(scene.tri_object, np.int64)
+            lit = lit[LinkedShapes(np.asarray(scene.object_emission_set), rules.receives).sees(
+                tri_object[hits.tri[hit][lit]], receiver[hit][lit])]
         if lit.size:
             np.add.at(emission, hs[lit], coverage[lit] * surf.emission[lit])
         # Shading points: beta alpha (rho_d, rho_s).

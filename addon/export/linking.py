@@ -250,6 +250,12 @@ def scene_fields(inputs: SetInputs, light_arrays: dict, emitters: dict, n_world:
         "directional": np.concatenate([light_arrays.get("keys_directional", none),
                                        np.full(n_world, key_list.index(inputs.world_key), np.int32)])}
     out = resolve(key_list, key_index, object_names, inputs.object_flags, inputs.groups)
+    if out and out.get("light_set_oriented") is not None and emitter_tri.size and len(names):
+        # the set of each object's emission (lightcuts_core.lightsets: linking of the emitters seen)
+        emission_set = np.full(len(names), -1, np.int32)
+        lamps = len(key_index["oriented"]) - emitter_tri.size
+        emission_set[emitter_object] = np.asarray(out["light_set_oriented"])[lamps:]
+        out["object_emission_set"] = emission_set
     if out and inputs.world_key.group in inputs.groups:   # (the background seen: its group's pass)
         out["world_light_group"] = inputs.groups.index(inputs.world_key.group)
     return out

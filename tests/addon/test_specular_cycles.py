@@ -301,3 +301,25 @@ def test_light_linking_hides_a_sun_from_an_excluded_mirror(addon, tmp_path):
           f"{gone_ours.sum()}, the same {(gone_cycles == gone_ours)[disk].mean():.3f}")
     assert gone_cycles.sum() >= 0.9 * disk.sum()
     assert (gone_cycles == gone_ours)[disk].mean() > 0.95
+
+
+def test_light_linking_hides_an_emitter_from_an_excluded_mirror(addon, tmp_path):
+    """screen with the Mirror excluded from the emissive Screen's light
+    linking: Cycles (rendered here, 16 spp, linked and not) no longer shows
+    the screen in the mirror (about 90 px), and Lightcuts alike (the
+    emission seen by rays leaving the mirror, Scene.object_emission_set)."""
+    scene = specular_scenes.build_scene("screen")
+    before = _render_linked(scene, tmp_path / "cycles_unlinked.exr", 16)
+    coll = bpy.data.collections.new("ScreenReceivers")
+    coll.objects.link(bpy.data.objects["Mirror"])
+    coll.collection_objects[0].light_linking.link_state = "EXCLUDE"
+    bpy.data.objects["Screen"].light_linking.receiver_collection = coll
+    cycles = _render_linked(scene, tmp_path / "cycles_linked.exr", 16)
+    ours = _render_linked(scene, tmp_path / "lightcuts_linked.exr")
+    gone = np.abs(before - cycles) > 0.5 * np.maximum(before, 1e-3)
+    print(f"linked emitter: {gone.sum()} px gone in Cycles (mean {before[gone].mean():.3f} -> "
+          f"{cycles[gone].mean():.3f}), Lightcuts {ours[gone].mean():.3f}; elsewhere Lightcuts / Cycles "
+          f"{ours[~gone].sum() / cycles[~gone].sum():.4f}")
+    assert gone.sum() >= 50
+    assert abs(ours[gone].mean() - cycles[gone].mean()) < 0.1 * before[gone].mean()
+    assert abs(ours[~gone].sum() / cycles[~gone].sum() - 1) < 0.02
