@@ -385,7 +385,8 @@ def _render_and_write(args, scene, frame, out_dir, stem) -> bool:
     lights = f"{stats.lights} lights"
     if stats.vpls:
         lights = (f"{stats.lights_direct} lights + {stats.vpls} VPLs (clamp "
-                  f"{stats.vpl_clamp:.3g} m removes {100 * stats.vpl_clamped_energy:.1f}%)")
+                  f"{stats.vpl_clamp:.3g} m removes {100 * stats.vpl_clamped_energy:.1f}%"
+                  f"{', compensated' if getattr(stats, 'vpl_compensation', 0) else ''})")
     print(f"frame {frame}: {lights} | avg cut {stats.cut_mean:.1f} "
           f"| max cut {stats.cut_max} | {elapsed:.2f} s | {exr} | {png}"
           + (" | CANCELLED" if record.get("cancelled") else ""), flush=True)

@@ -370,7 +370,8 @@ def _stats_line(n_lights, cut_mean, seconds, stats=None) -> str:
     lights = f"{n_lights} lights"
     if stats is not None and stats.vpls:
         lights += (f" + {stats.vpls} VPLs (clamp removes "
-                   f"{100 * stats.vpl_clamped_energy:.1f}%)")
+                   f"{100 * stats.vpl_clamped_energy:.1f}%"
+                   f"{', compensated' if getattr(stats, 'vpl_compensation', 0) else ''})")
     return f"Lightcuts | {lights} | avg cut {cut} | {seconds:.1f} s"
 
 

@@ -102,7 +102,8 @@ class RenderResult:
         vpl = ""
         if s.vpls:
             vpl = (f" ({s.vpls} VPLs, clamp {s.vpl_clamp:.3g} m removes "
-                   f"{100 * s.vpl_clamped_energy:.1f}% of the indirect light)")
+                   f"{100 * s.vpl_clamped_energy:.1f}% of the indirect light"
+                   f"{f', compensated by {s.vpl_compensation} rays' if s.vpl_compensation else ''})")
         return (f"{s.width}x{s.height} | {s.lights} lights{vpl} | cut mean {s.cut_mean:.1f} "
                 f"max {s.cut_max} | {s.shadow_rays_per_pixel:.1f} shadow rays/px | "
                 f"{s.time_total:.2f} s" + (" | CANCELLED" if self.cancelled else ""))
@@ -831,7 +832,9 @@ class Renderer:
 
         # Known before the first tile (the add-on's status line shows them).
         result.stats = RenderStats(vpls=int(scene.n_vpl), vpl_clamp=float(scene.vpl_clamp),
-                                   vpl_clamped_energy=float(setup.clamped_energy or 0.0))
+                                   vpl_clamped_energy=float(setup.clamped_energy or 0.0),
+                                   vpl_compensation=int(settings.vpl_compensation)
+                                   if scene.n_vpl and scene.vpl_clamp > 0 else 0)
         n_tiles = len(frame.tiles)
         done = 0
         cancelled = False
@@ -896,6 +899,7 @@ class Renderer:
             worker_cpu_seconds=float(self.worker_cpu_seconds - worker_cpu0),
             indirect=scene.n_vpl > 0, vpls=int(scene.n_vpl), vpl_clamp=float(scene.vpl_clamp),
             vpl_clamped_energy=float(setup.clamped_energy or 0.0),
+            vpl_compensation=int(settings.vpl_compensation) if scene.n_vpl and scene.vpl_clamp > 0 else 0,
             indirect_bounces=int(settings.indirect_bounces) if scene.n_vpl else 0,
             times=times, time_total=float(time_total))
         return result

@@ -38,8 +38,9 @@ class RenderStats:
     "2 processes"), worker_cpu_seconds (CPU seconds of the worker processes
     on this render, not in this process's time.process_time).
     Indirect light: indirect (VPLs on), vpls (count), vpl_clamp (metres),
-    vpl_clamped_energy (fraction of the VPLs' light the clamp removes),
-    indirect_bounces.
+    vpl_clamped_energy (fraction of the VPLs' light the clamp removes,
+    before its compensation), vpl_compensation (the compensation's rays per
+    shading point, clamp_compensation.py; 0: none), indirect_bounces.
     Motion blur: motion_steps (the shutter times rendered, motion.py; 0:
     a still; the counts above are then summed over the steps).
     Time: times (PhaseTimes, seconds per phase, the renderer's set-up phases
@@ -82,6 +83,7 @@ class RenderStats:
     vpls: int = 0
     vpl_clamp: float = 0.0
     vpl_clamped_energy: float = 0.0
+    vpl_compensation: int = 0
     indirect_bounces: int = 0
     motion_steps: int = 0
     times: PhaseTimes = dataclasses.field(default_factory=PhaseTimes)

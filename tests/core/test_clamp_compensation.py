@@ -44,6 +44,8 @@ def test_compensation_restores_the_light_the_clamp_removes(cornell, unclamped, f
     assert bias_plain < -0.004                      # the clamp darkens (the test can fail)
     assert abs(bias_comp) < 0.25 * abs(bias_plain)
     assert comp.stats.secondary_points > 0
+    assert comp.stats.vpl_compensation == 8 and plain.stats.vpl_compensation == 0
+    assert "compensated by 8 rays" in comp.summary() and "compensated" not in plain.summary()
     # only the image's radiance changes, never its coverage
     np.testing.assert_array_equal(comp.alpha, plain.alpha)
 
