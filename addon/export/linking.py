@@ -115,14 +115,19 @@ def object_flags(ob, holdout_names=frozenset(), indirect_only_names=frozenset())
     In a collection set to Indirect Only (its name in
     ``indirect_only_names``) camera rays do not see it: Cycles 5.0.1 clears
     its camera visibility (blender/object.cpp), measured: the matched scene
-    with BoxA Indirect Only equals BoxA with Camera off, pixel for pixel."""
+    with BoxA Indirect Only equals BoxA with Camera off, pixel for pixel.
+    A holdout (its own or its collection's) is not made Indirect Only: the
+    camera still sees it, as a hole (Cycles: use_indirect_only =
+    !use_holdout && BASE_INDIRECT_ONLY). The viewport exports through here
+    too, as Cycles' viewport syncs objects through the same code as F12."""
     from lightcuts_core.lightsets import (OBJECT_CAMERA, OBJECT_CATCHER, OBJECT_HOLDOUT, OBJECT_NO_GLOSSY,
                                           OBJECT_NO_TRANSMISSION, OBJECT_SHADOW)
     ob = getattr(ob, "original", None) or ob
-    camera = getattr(ob, "visible_camera", True) and ob.name not in indirect_only_names
+    holdout = bool(getattr(ob, "is_holdout", False)) or ob.name in holdout_names
+    camera = getattr(ob, "visible_camera", True) and (holdout or ob.name not in indirect_only_names)
     return ((OBJECT_CAMERA if camera else 0)
             | (OBJECT_SHADOW if getattr(ob, "visible_shadow", True) else 0)
-            | (OBJECT_HOLDOUT if getattr(ob, "is_holdout", False) or ob.name in holdout_names else 0)
+            | (OBJECT_HOLDOUT if holdout else 0)
             | (OBJECT_CATCHER if getattr(ob, "is_shadow_catcher", False) else 0)
             | (0 if getattr(ob, "visible_glossy", True) else OBJECT_NO_GLOSSY)
             | (0 if getattr(ob, "visible_transmission", True) else OBJECT_NO_TRANSMISSION))

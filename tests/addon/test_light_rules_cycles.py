@@ -105,14 +105,25 @@ def test_light_group_passes_sum_to_combined_and_match_cycles(addon, tmp_path):
     assert {"Combined_warm", "Combined_cool"} <= outputs, sorted(outputs)
 
 
-def test_holdout_matches_cycles(addon):
+@pytest.mark.parametrize("indirect_only", [False, True])
+def test_holdout_matches_cycles(addon, indirect_only):
     """BoxA a holdout, BoxB in a Holdout collection: where Cycles leaves
     the pixel transparent (alpha 0 with the film opaque, black) so does
     Lightcuts (RenderResult.holdout 1, alpha 0, black), and the rest of the
     image (the boxes' shadows included) matches Cycles within 2%. (The
     core's alpha is 0 on the background too, film transparent or not:
-    RenderResult.holdout tells them apart.)"""
+    RenderResult.holdout tells them apart.) With both boxes' collections
+    also Indirect Only the image is the same: Cycles does not hide a
+    holdout from the camera (intern/cycles/blender/object.cpp:
+    use_indirect_only = !use_holdout && BASE_INDIRECT_ONLY)."""
     scene = light_rule_scenes.build("holdout")
+    if indirect_only:
+        coll = bpy.data.collections.new("Bounce")
+        scene.collection.children.link(coll)
+        scene.collection.objects.unlink(bpy.data.objects["BoxA"])
+        coll.objects.link(bpy.data.objects["BoxA"])
+        for name in ("Masked", "Bounce"):
+            bpy.context.view_layer.layer_collection.children[name].indirect_only = True
     record = render(scene)
     assert not [m for level, m in record["reports"] if "Holdout" in m], record["reports"]
     ref = reference("holdout")

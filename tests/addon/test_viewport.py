@@ -202,6 +202,14 @@ def test_viewport_export_is_the_f12_export(addon, empty_scene):
     second.light_linking.receiver_collection = receivers
     bpy.ops.scene.view_layer_add_lightgroup(name="Key")
     second.lightgroup = "Key"
+    # an Indirect Only collection: hidden from camera rays in the viewport
+    # as in F12 (Cycles' viewport syncs objects through the same
+    # blender/object.cpp code as F12: no preview condition on it)
+    bounce = bpy.data.collections.new("Bounce")
+    empty_scene.collection.children.link(bounce)
+    empty_scene.collection.objects.unlink(box)
+    bounce.objects.link(box)
+    bpy.context.view_layer.layer_collection.children["Bounce"].indirect_only = True
     mat = bpy.data.materials["BoxMat"]                 # a textured colour
     nodes = mat.node_tree.nodes
     checker = nodes.new('ShaderNodeTexChecker')
@@ -210,6 +218,9 @@ def test_viewport_export_is_the_f12_export(addon, empty_scene):
     f12 = export_scene(dg).scene
     assert any(f12.mat_program)
     assert f12.light_set_receivers is not None and f12.light_group_names == ("Key",)
+    from lightcuts_core.lightsets import OBJECT_CAMERA
+    vis = dict(zip(f12.object_names, f12.object_visibility))
+    assert not vis["Box"] & OBJECT_CAMERA and vis["Floor"] & OBJECT_CAMERA, vis
     camera = {k: getattr(f12, k) for k in ("camera_to_world", "camera_type", "camera_fov", "width",
                                             "height", "clip_start", "clip_end", "camera_shift")}
     mine = ViewportExport(dg, empty_scene.lightcuts).scene(camera)
