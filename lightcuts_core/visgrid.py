@@ -775,6 +775,13 @@ class VisibilityGrid:
             "directional_direction", "directional_irradiance")}
         for name in ("rep", "kind", "shared", "other", "leaf", "roots", "bbox_min", "bbox_max"):
             arrays["forest_" + name] = getattr(forest, name)
+        # (not the spheres' fields, sphere_first / sphere_count / sphere_disk
+        # and the rest: the forest is built from the light arrays above
+        # alone (lightforest.py reads none of them) and the grid's rays go to
+        # the same oriented lights; Soft Falloff and a spot's cone only scale
+        # what those rays bring, by factors <= 1 (sphere_lights.py), so a
+        # mark "every ray blocked" holds with or without them:
+        # tests/core/test_sphere_lights.py, a cached grid across the toggle)
         arrays["occluders"] = np.packbits(grid_occluders(scene))     # (a material edit rebuilds)
         return _cache.content_key(CACHE_TAG, arrays, p)
 

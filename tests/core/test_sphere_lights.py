@@ -198,3 +198,36 @@ def test_nodes_over_factor_lights_get_no_lower_bound():
     assert fv.sphere_nodes[soft].all() and not fv.sphere_nodes[own].any()
     errors = fv.lower_errors(forest, points, pt, soft)
     assert not errors.any()
+
+
+def test_cached_visibility_grid_is_valid_across_soft_falloff(tmp_path):
+    """The visibility grid's cache key leaves out sphere_disk / sphere_first /
+    sphere_count: the light forest is built from the light arrays alone
+    and the shadow rays go to the same oriented lights, the factors only
+    scale what those rays bring (visgrid.cache_key). A grid built with Soft
+    Falloff on is found again with it off (and the spheres' ranges
+    dropped), and the render with that cached grid is within its cut's
+    error bound of the exact reference of the toggled scene."""
+    from lightcuts_core.visgrid import VisibilityGrid
+    soft = _scene_with_spheres()
+    hard = dataclasses.replace(soft, sphere_disk=np.zeros_like(soft.sphere_disk)).validate()
+    plain = dataclasses.replace(soft, sphere_count=np.zeros_like(soft.sphere_count)).validate()
+    grid = dict(visibility_grid=True, visibility_grid_adaptive=False, visibility_cache_dir=str(tmp_path),
+                block_cuts=False)
+    first = Renderer(soft)
+    try:
+        first.render(RenderSettings(error=0.02, **grid))
+        built = first.visibility
+        assert not built.from_cache and built.stats["invisible_pairs"] > 0, built.stats
+    finally:
+        first.close()
+    for other in (hard, plain):
+        r = Renderer(other)
+        try:
+            result = r.render(RenderSettings(error=0.02, **grid))
+            assert r.visibility.from_cache and r.visibility.key == built.key
+            assert np.array_equal(r.visibility.marks, built.marks)
+            reference = r.render(RenderSettings(reference=True))
+        finally:
+            r.close()
+        assert_within_cut_bound(result, reference, "cached grid across the sphere fields")
