@@ -29,6 +29,7 @@ class ShaftGroups:
     size: np.ndarray
     keys: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, np.int64))
     vals: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, bool))
+    cell_key: np.ndarray | None = None   # (P,) int64 surface cells (shaftcells.py), -1: none
 
 
 class FullVisibility:
@@ -56,10 +57,16 @@ class FullVisibility:
     visible from every point of the group; its answer is kept for the batch
     per (group, node), so later points and rounds of the group reuse it.
     Pairs whose group shaft is not empty get their own point shaft when
-    point_fallback is set. group_pixels = 0: one shaft per point."""
+    point_fallback is set. group_pixels = 0: one shaft per point.
+
+    cells (the default): one shaft per (surface cell, node) instead, from
+    the box of a view-independent surface cell (shaftcells.py) and kept
+    across batches and renders (CellShafts); no per-point shafts. The
+    proofs stay exact; only cells where they pay are tested."""
 
     def __init__(self, scene, forest, offset_scale: float, bvh=None,
-                 group_pixels: int = 0, point_fallback: bool = True):
+                 group_pixels: int = 0, point_fallback: bool = True, cells: bool = True,
+                 cell_fraction: float | None = None):
         from .lowerbounds import node_spot_free
         from .shaft import TriangleBVH
         self.bvh = bvh if bvh is not None else TriangleBVH(scene.tri_vertices)
@@ -82,6 +89,14 @@ class FullVisibility:
         self.point_fallback = bool(point_fallback)
         self.shafts_tested = 0
         self.shafts_empty = 0
+        self.cells = None
+        if cells:
+            from .shaftcells import CELL_FRACTION, CellLayout, CellShafts
+            tri = np.asarray(scene.tri_vertices, np.float64).reshape(-1, 3)
+            lo = np.minimum(tri.min(0), forest.bbox_min.min(0)) if tri.size else forest.bbox_min.min(0)
+            layout = CellLayout.of(lo, max(self.bvh.diagonal, 1e-30), float(self.offset),
+                                   CELL_FRACTION if cell_fraction is None else cell_fraction)
+            self.cells = CellShafts(layout, forest.rep.shape[0])
 
     def lower_errors(self, forest, points, pt, nodes):
         """Luminance lower bound (E,) of each (point, node)'s contribution,
@@ -112,6 +127,10 @@ class FullVisibility:
         the refinement of the batch keeps it (each thread its own)."""
         apex = points.geo_normal * self.offset + points.position
         n = apex.shape[0]
+        if self.cells is not None:
+            return ShaftGroups(apex=apex, group=np.zeros(0, np.int64), lo=apex[:0], hi=apex[:0],
+                               size=np.zeros(0, np.int64),
+                               cell_key=self.cells.layout.keys(apex, points.geo_normal))
         size = 0.0
         if self.group_pixels > 0 and n > 1:
             step = np.linalg.norm(np.diff(apex.astype(np.float64), axis=0), axis=1)
@@ -142,10 +161,22 @@ class FullVisibility:
         self.shafts_empty += int(empty.sum())
         return empty
 
+    def cell_state(self, st: "ShaftGroups", pt, nodes):
+        """(E,) int8 or None: with cells, what the cache knows of each
+        (point's cell, node) pair (CellShafts.state: 1 proven, 0 never,
+        2 to be tested); None without cells (every pair may be tested)."""
+        if self.cells is None:
+            return None
+        return self.cells.state(np.take(st.cell_key, pt), nodes)
+
     def prove(self, forest, st: "ShaftGroups", pt, nodes):
         """(E,) bool: every shadow ray from point pt (of the batch grouped in
         st) to a light of its node lies in an empty shaft (of the point's
-        group, or of the point). The answers are added to st's proofs."""
+        group, or of the point). The answers are added to st's proofs
+        (with cells: the point's surface cell, kept in self.cells)."""
+        if self.cells is not None:
+            return self.cells.prove(np.take(st.cell_key, pt), nodes,
+                                    lambda lo, hi, nd: self._shafts(forest, lo, hi, nd))
         n_nodes = np.int64(forest.rep.shape[0])
         key = np.take(st.group, pt) * n_nodes + nodes
         ukey, inv = np.unique(key, return_inverse=True)
@@ -171,3 +202,4 @@ class FullVisibility:
                 a = np.take(st.apex, np.take(pt, redo), axis=0)
                 empty[redo] = self._shafts(forest, a, a, np.take(nodes, redo))
         return empty
+

@@ -152,6 +152,16 @@ class _ParkedCuts:
                         np.take(o_err, order))
 
 
+# Lower bounds' cost model (PointCuts.prove): a proof is tried only for a
+# node whose error bound is above PROOF_MIN_RATIO x the threshold, as
+# refining it would cost about err / threshold - 1 refinements (each
+# child's bound roughly halves); below, the proof (a lower bound and a
+# cache look-up, about one refinement's work) saves less than it costs
+# (docs/PERFORMANCE.md, "Lower bounds per surface cell").
+PROOF_MIN_RATIO = 2.0
+PROOF_EST_SLACK = 1.05   # (float32 rounding of the estimate against the bound)
+
+
 def _rowdot(a, b):
     """Row-wise dot product of the first 3 columns: (E,>=3), (E,>=3) -> (E,)."""
     out = a[:, 0] * b[:, 0]
@@ -261,8 +271,26 @@ class PointCuts(CutRefinement):
         front_i = front.view(np.int32)
         f_pt, f_node, f_err = front_i[:, _PT], front_i[:, _NODE], front[:, _ERR]
         with self.timer("shaft_culling"):
-            f_vis = front_i[:, _VIS] != 0
-            cand = np.flatnonzero(want & ~f_vis & (np.take(forest.kind, f_node) < 2))
+            cand = np.flatnonzero(want)
+            thr = np.take(threshold, np.take(f_pt, cand))
+            err = np.take(f_err, cand)
+            big = err > PROOF_MIN_RATIO * thr
+            cand, thr, err = cand[big], thr[big], err[big]
+            ok = (np.take(front_i[:, _VIS], cand) == 0) & (np.take(forest.kind, np.take(f_node, cand)) < 2)
+            cand, thr, err = cand[ok], thr[ok], err[ok]
+            # A proof can only settle the node when err - lb <= threshold,
+            # and lb <= the representative's unshadowed contribution, which
+            # for a visible representative is its estimate M*G*V . I: a
+            # cheap filter before the lower bounds (a filter only: the
+            # proof and the bound below stay exact).
+            est = _rowdot(np.take(front[:, _MGV], cand, axis=0), np.take(self.tables.ilum, f_node[cand], axis=0))
+            cand = cand[(est > 0) & (err - PROOF_EST_SLACK * est <= thr)]
+            if self.shaft_groups is None:
+                self.shaft_groups = fv.shaft_groups(points)
+            state = fv.cell_state(self.shaft_groups, f_pt[cand], f_node[cand])
+            if state is not None:   # (pairs the cache says are never proven: no bound)
+                keep = state != 0
+                cand, state = cand[keep], state[keep]
             lb = fv.lower_errors(forest, points, f_pt[cand], f_node[cand])
             # An occluded representative (M*G*V = 0 while lb > 0) has a
             # blocked shadow ray inside the shaft: not empty, no test.
@@ -270,9 +298,10 @@ class PointCuts(CutRefinement):
                       & (np.take(front[:, _MGV], cand, axis=0) > 0).any(axis=1))
             test, lb = cand[useful], lb[useful]
             if test.size:
-                if self.shaft_groups is None:
-                    self.shaft_groups = fv.shaft_groups(points)
-                empty = fv.prove(forest, self.shaft_groups, f_pt[test], f_node[test])
+                if state is not None and not (state[useful] == 2).any():
+                    empty = state[useful] == 1
+                else:
+                    empty = fv.prove(forest, self.shaft_groups, f_pt[test], f_node[test])
                 proven = test[empty]
                 front_i[proven, _VIS] = 1
                 f_err[proven] = np.maximum(f_err[proven] - lb[empty], 0)

@@ -321,3 +321,98 @@ def test_own_surface_with_offset_apex():
     assert not shafts_empty(bvh, apex, lo, c + half).any()
     # without the offset the point's own triangle touches the apex
     assert not shafts_empty(bvh, x, c - half, c + half).any()
+
+
+# ---------------------------------------------------------------------------
+# surface cells (shaftcells.py): proofs per (cell, node), view independent
+
+
+def test_every_apex_lies_in_its_surface_cell_box():
+    """The key of an apex names a box that holds it (the proof's premise),
+    at every scale and far from the origin; tilted normals get no cell."""
+    from lightcuts_core.shaftcells import CellLayout
+    rng = np.random.default_rng(7)
+    for scale, shift in ((1.0, 0.0), (50.0, 1000.0), (0.01, -0.02)):
+        layout = CellLayout.of(np.full(3, shift - scale), 2 * np.sqrt(3) * scale, 1e-4 * 2 * np.sqrt(3) * scale)
+        n = 20000
+        apex = (rng.uniform(-scale, scale, (n, 3)) + shift).astype(np.float32)
+        axis = rng.integers(0, 3, n)
+        normal = np.zeros((n, 3), np.float32)
+        normal[np.arange(n), axis] = rng.choice([-1.0, 1.0], n)
+        tilted = rng.random(n) < 0.2
+        ti = np.flatnonzero(tilted)
+        normal[ti, (axis[ti] + 1) % 3] = rng.uniform(0.1, 0.5, ti.size) * rng.choice([-1.0, 1.0], ti.size)
+        normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+        key = layout.keys(apex, normal)
+        assert np.all(key[tilted] == -1)
+        ok = key >= 0
+        assert ok.sum() > 0.75 * n
+        lo, hi = layout.boxes(key[ok])
+        assert np.all(lo <= apex[ok]) and np.all(apex[ok] <= hi)
+        # thin along the normal: the box reaches less than half the offset
+        # (offset = 4 q) from the apex towards the surface (apex - offset n)
+        rows, ax = np.arange(ok.sum()), axis[ok]
+        down = np.where(normal[ok][rows, ax] > 0, apex[ok][rows, ax] - lo[rows, ax],
+                        hi[rows, ax] - apex[ok][rows, ax])
+        assert np.all(down < 0.5 * 4 * layout.slab)
+
+
+def test_surface_cell_proofs_are_conservative_against_embree():
+    """A (surface cell, node) pair proven fully visible really is: shadow
+    rays from every sample point of the cell (thousands, on the partition
+    room's floor, walls and partitions, both sides) to points of the node's
+    box are never blocked (Embree). Every pair is tested through the cache,
+    as a render does; the same rays to the unproven pairs are often blocked
+    (the check can fail)."""
+    from lightcuts_core.fullvisibility import FullVisibility
+    from lightcuts_core.lightforest import LightForest
+    from lightcuts_core.raytrace import Tracer
+    from lightcuts_core.shadow import shadow_offset
+    from lightcuts_core.testscenes import partition_room
+    scene = partition_room(2000, 16, 12)
+    forest = LightForest.build(scene, seed=0)
+    offset = shadow_offset(scene)
+    fv = FullVisibility(scene, forest, offset)
+    rng = np.random.default_rng(3)
+    tri = scene.tri_vertices.astype(np.float64)
+    m = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    area = 0.5 * np.linalg.norm(m, axis=1)
+    n_pts = 30000
+    t = rng.choice(tri.shape[0], n_pts, p=area / area.sum())
+    u, v = rng.random(n_pts), rng.random(n_pts)
+    flip = u + v > 1
+    u[flip], v[flip] = 1 - u[flip], 1 - v[flip]
+    x = tri[t, 0] + u[:, None] * (tri[t, 1] - tri[t, 0]) + v[:, None] * (tri[t, 2] - tri[t, 0])
+    gn = m[t] / np.linalg.norm(m[t], axis=1, keepdims=True)
+    gn *= rng.choice([-1.0, 1.0], n_pts)[:, None]
+    apex = (x + gn * offset).astype(np.float32)
+    key = fv.cells.layout.keys(apex, gn.astype(np.float32))
+    assert (key >= 0).mean() > 0.9
+    n_omni = forest.omni_tree.node_rep.shape[0]
+    node = rng.integers(0, n_omni, n_pts)
+    # every pair of the same cell and node shares the cell's answer
+    proven = fv.cells.prove(key, node, lambda lo, hi, nd: fv._shafts(forest, lo, hi, nd))
+    assert proven.sum() > 1000
+    # and a second look-up answers from the cache, without shafts
+    tested = fv.shafts_tested
+    np.testing.assert_array_equal(fv.cells.state(key, node), np.where(proven, 1, fv.cells.state(key, node)))
+    np.testing.assert_array_equal(fv.cells.prove(key, node, lambda *a: pytest.fail("tested again")), proven)
+    assert fv.shafts_tested == tested
+    # the rays: each pair to 8 points of its node's box (4 corners + 4 inside)
+    k = 8
+    lo = forest.bbox_min[node].astype(np.float64)
+    hi = forest.bbox_max[node].astype(np.float64)
+    w = rng.random((n_pts, k, 3))
+    w[:, :4] = rng.integers(0, 2, (n_pts, 4, 3))
+    target = lo[:, None] + w * (hi - lo)[:, None]
+    org = np.repeat(apex.astype(np.float64), k, axis=0)
+    d = target.reshape(-1, 3) - org
+    dist = np.linalg.norm(d, axis=1)
+    keep = dist > 4 * offset
+    tracer = Tracer(scene.tri_vertices)
+    blocked = np.zeros(n_pts * k, bool)
+    blocked[keep] = tracer.occluded(org[keep], d[keep] / dist[keep, None], dist[keep] - 2 * offset)
+    blocked = blocked.reshape(n_pts, k).any(axis=1)
+    assert not blocked[proven].any(), f"{int(blocked[proven].sum())} proven pairs see a blocked ray"
+    assert blocked[~proven].mean() > 0.2
+    tracer.close()

@@ -1,0 +1,248 @@
+"""View-independent shaft proofs per surface cell (lower bounds that pay).
+
+A conservative shaft test (shaft.shafts_empty) costs 10-60 us in numpy,
+against about 0.4 us per refinement it can save: one test per (point,
+node) can never pay (docs/PERFORMANCE.md, "Extensions"). Here one test
+serves every shading point of a *surface cell*, in every batch, tile and
+render of the scene state (the proofs are view independent):
+
+    surface cell g = (ix, iy, iz, a, k):
+        (ix, iy, iz) = floor((apex - origin) / c)      the world cell of the apex
+        a = 2 * axis + side                            the dominant axis of the
+                                                       geometric normal, its sign
+        k = floor((apex_axis - origin_axis) / q) mod m the apex's slab along it
+    apex box A_g = the world cell (size c) on the two other axes
+                   x [origin + K q, origin + (K + 1) q] along the axis
+                   (K = ix_axis * m + k; c = m q), widened by q / 8.
+
+Every point's apex (x + geo_normal * offset, where its shadow rays start)
+lies in its cell's box A_g (the key is computed from the apex itself; the
+widening covers the float rounding), so an empty box-to-box shaft
+conv(A_g u B) (Haines & Wallace 1991; shaft.shafts_empty with apex_max)
+proves the node's box B fully visible from every point of the cell:
+exact, no sampling. The slab is thin (q = offset / 4) so that on a flat,
+axis-aligned surface (floors, walls, table tops) the box stays above the
+surface the points lie on (by >= offset - 1.125 q) and the surface itself
+is separated by the triangle-normal axis. Points whose normal is not
+within MAX_TILT of an axis get no cell (their slab would cut through
+their own surface: the shaft could never be empty), hence no proof.
+
+Cost model (which pairs are tested): the caller (lightcuts.PointCuts.
+prove) tries a proof only for nodes whose bound is PROOF_MIN_RATIO times
+above the threshold and that a lower bound could settle. Optionally
+(MIN_PROOF_RATE > 0) a cell whose first MIN_TESTS shafts prove less than
+that fraction of the nodes (clutter: furniture, walls inside the cell) is
+tested no more (its pairs answer "not proven", always safe); off by
+default, see MIN_PROOF_RATE.
+
+The cache (CellShafts) is kept by the FullVisibility of a render set-up
+(each worker process its own copy) across batches, tiles and renders;
+threads share it under a lock.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import threading
+
+import numpy as np
+
+CELL_FRACTION = 1.0 / 32     # world cell c, of the scene diagonal
+SLAB_OF_OFFSET = 0.25        # q = offset * SLAB_OF_OFFSET
+MAX_TILT = 1e-3              # 1 - |n_axis| below this: the point gets a cell
+MIN_TESTS = 32               # shafts tested in a cell before the rate counts
+# cells proving less than this stop testing; 0 = off (the default): with
+# the rule on, which pairs are tested depends on the order in which the
+# tiles reach the cache (worker processes take tiles as they come), so two
+# renders of one scene could differ (both within the error bound)
+MIN_PROOF_RATE = 0.0
+_BITS = 11                   # per world-cell index (2048 cells per axis)
+_SUB = 1 << 14               # slabs per world cell (m < _SUB)
+
+
+@dataclasses.dataclass
+class CellLayout:
+    """The surface-cell layout of a scene: origin (3,) float64, world cell
+    c, slab q, m = c / q slabs per cell (c = m q exactly)."""
+
+    origin: np.ndarray
+    cell: float
+    slab: float
+    m: int
+
+    @classmethod
+    def of(cls, scene_lo, diagonal: float, offset: float, cell_fraction: float = CELL_FRACTION):
+        q = float(offset) * SLAB_OF_OFFSET
+        if not q > 0:
+            raise ValueError("CellLayout: the shadow offset must be > 0")
+        m = int(np.clip(round(diagonal * cell_fraction / q), 1, _SUB - 1))
+        c = m * q
+        origin = np.asarray(scene_lo, np.float64) - c
+        return cls(origin=origin, cell=c, slab=q, m=m)
+
+    def keys(self, apex, geo_normal) -> np.ndarray:
+        """(P,) int64 surface-cell keys of apexes (P,3) with geometric
+        normals (P,3); -1 where the point gets no cell (tilted normal,
+        outside the layout's range)."""
+        apex = np.asarray(apex, np.float64)
+        gn = np.asarray(geo_normal, np.float64)
+        n = apex.shape[0]
+        axis = np.abs(gn).argmax(axis=1)
+        rows = np.arange(n)
+        along = gn[rows, axis]
+        side = (along > 0).astype(np.int64)
+        rel = apex - self.origin
+        cell = np.floor(rel / self.cell).astype(np.int64)
+        k_global = np.floor(rel[rows, axis] / self.slab).astype(np.int64)
+        # the axis's cell from the slab index, so that both agree exactly
+        cell[rows, axis] = k_global // self.m
+        sub = k_global - cell[rows, axis] * self.m
+        ok = (np.abs(along) >= 1 - MAX_TILT) & np.all((cell >= 0) & (cell < (1 << _BITS)), axis=1)
+        key = (((cell[:, 0] << _BITS | cell[:, 1]) << _BITS | cell[:, 2]) * 8 + 2 * axis + side) * _SUB + sub
+        return np.where(ok, key, -1)
+
+    def boxes(self, keys) -> tuple[np.ndarray, np.ndarray]:
+        """Apex boxes (lo, hi) (G,3) float32 of surface-cell keys (G,)
+        (all >= 0): each contains every apex with that key (widened by
+        q / 8 plus the float32 rounding of the corners)."""
+        keys = np.asarray(keys, np.int64)
+        sub = keys % _SUB
+        rest = keys // _SUB
+        a = rest % 8
+        rest = rest // 8
+        iz = rest & ((1 << _BITS) - 1)
+        iy = (rest >> _BITS) & ((1 << _BITS) - 1)
+        ix = rest >> (2 * _BITS)
+        cell = np.stack([ix, iy, iz], axis=1).astype(np.float64)
+        lo = self.origin + cell * self.cell
+        hi = lo + self.cell
+        axis = a // 2
+        rows = np.arange(keys.size)
+        k_global = cell[rows, axis] * self.m + sub
+        lo[rows, axis] = self.origin[axis] + k_global * self.slab
+        hi[rows, axis] = lo[rows, axis] + self.slab
+        widen = self.slab / 8 + 4e-7 * np.maximum(np.abs(lo), np.abs(hi))
+        lo = np.nextafter((lo - widen).astype(np.float32), np.float32(-np.inf))
+        hi = np.nextafter((hi + widen).astype(np.float32), np.float32(np.inf))
+        return lo, hi
+
+
+class CellShafts:
+    """The proofs of (surface cell, node) pairs, kept across batches.
+
+    Sorted arrays, no Python loop per pair: cell keys -> dense cell ids
+    (with per-cell counts of shafts tested and proven), and pair keys
+    (cell id * n_nodes + node) -> answer. ``prove`` looks pairs up, tests
+    the unknown ones of the cells still worth testing in one vectorised
+    shaft traversal and records the answers."""
+
+    def __init__(self, layout: CellLayout, n_nodes: int):
+        self.layout = layout
+        self.n_nodes = np.int64(n_nodes)
+        self._lock = threading.Lock()
+        self._reset()
+
+    def _reset(self):
+        self.cell_keys = np.zeros(0, np.int64)      # sorted
+        self.cell_ids = np.zeros(0, np.int64)       # dense id of each sorted key
+        self.tested = np.zeros(0, np.int64)         # per dense id
+        self.proven = np.zeros(0, np.int64)
+        self.pair_keys = np.zeros(0, np.int64)      # sorted
+        self.pair_vals = np.zeros(0, bool)
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        del state["_lock"]
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._lock = threading.Lock()
+
+    def _cell_ids(self, ukeys):
+        """Dense ids (U,) of sorted unique cell keys, registering new ones."""
+        pos = np.searchsorted(self.cell_keys, ukeys)
+        found = pos < self.cell_keys.size
+        found[found] = self.cell_keys[pos[found]] == ukeys[found]
+        new = ukeys[~found]
+        if new.size:
+            first = self.tested.size
+            keys = np.concatenate([self.cell_keys, new])
+            ids = np.concatenate([self.cell_ids, first + np.arange(new.size, dtype=np.int64)])
+            order = np.argsort(keys, kind="stable")
+            self.cell_keys, self.cell_ids = keys[order], ids[order]
+            self.tested = np.concatenate([self.tested, np.zeros(new.size, np.int64)])
+            self.proven = np.concatenate([self.proven, np.zeros(new.size, np.int64)])
+            pos = np.searchsorted(self.cell_keys, ukeys)
+        return self.cell_ids[pos]
+
+    def worth_testing(self, ids) -> np.ndarray:
+        """(N,) bool: the cells ids (N,) still worth a shaft (the cost
+        model of the module docstring)."""
+        t = np.take(self.tested, ids)
+        return (t < MIN_TESTS) | (np.take(self.proven, ids) >= MIN_PROOF_RATE * t)
+
+    def state(self, cell_key, nodes) -> np.ndarray:
+        """(E,) int8 of (surface cell, node) pairs, without testing: 1
+        proven, 0 not proven or not worth a shaft (or no cell, key -1), 2
+        unknown and worth a shaft (``prove`` would test it)."""
+        out = np.zeros(cell_key.size, np.int8)
+        sel = np.flatnonzero(cell_key >= 0)
+        if sel.size == 0:
+            return out
+        with self._lock:
+            keys, cell_keys, cell_ids = cell_key[sel], self.cell_keys, self.cell_ids
+            pos = np.minimum(np.searchsorted(cell_keys, keys), max(cell_keys.size - 1, 0))
+            known = (cell_keys[pos] == keys) if cell_keys.size else np.zeros(sel.size, bool)
+            ids = np.where(known, cell_ids[pos] if cell_keys.size else 0, 0)
+            st = np.full(sel.size, 2, np.int8)
+            k = np.flatnonzero(known)
+            if k.size:
+                pk = ids[k] * self.n_nodes + np.take(nodes, sel[k])
+                pos = np.minimum(np.searchsorted(self.pair_keys, pk), max(self.pair_keys.size - 1, 0))
+                hit = (self.pair_keys[pos] == pk) if self.pair_keys.size else np.zeros(k.size, bool)
+                val = self.pair_vals[pos] if self.pair_keys.size else hit
+                st[k] = np.where(hit, val.astype(np.int8),
+                                 np.where(self.worth_testing(ids[k]), 2, 0).astype(np.int8))
+        out[sel] = st
+        return out
+
+    def prove(self, cell_key, nodes, test) -> np.ndarray:
+        """(E,) bool: node nodes[i] is proven fully visible from every
+        point of surface cell cell_key[i] (-1: no cell, never proven).
+        test(apex_lo, apex_hi, nodes) -> (N,) bool runs the shafts."""
+        out = np.zeros(cell_key.size, bool)
+        sel = np.flatnonzero(cell_key >= 0)
+        if sel.size == 0:
+            return out
+        with self._lock:
+            ukeys, inv_c = np.unique(cell_key[sel], return_inverse=True)
+            ids = self._cell_ids(ukeys)[inv_c.reshape(-1)]
+            pk = ids * self.n_nodes + np.take(nodes, sel)
+            upk, inv = np.unique(pk, return_inverse=True)
+            pos = np.searchsorted(self.pair_keys, upk)
+            found = pos < self.pair_keys.size
+            found[found] = self.pair_keys[pos[found]] == upk[found]
+            answer = np.zeros(upk.size, bool)
+            answer[found] = self.pair_vals[pos[found]]
+            new = np.flatnonzero(~found)
+            u_id, u_node = np.divmod(upk[new], self.n_nodes)
+            run = self.worth_testing(u_id)
+            new, u_id, u_node = new[run], u_id[run], u_node[run]
+            rev = np.empty_like(self.cell_ids)
+            rev[self.cell_ids] = self.cell_keys
+            u_key = rev[u_id]
+        if new.size:
+            lo, hi = self.layout.boxes(u_key)
+            empty = test(lo, hi, u_node)
+            answer[new] = empty
+            with self._lock:
+                # (new arrays: a worker's copy may be read-only shared memory)
+                self.tested = self.tested + np.bincount(u_id, minlength=self.tested.size)
+                self.proven = self.proven + np.bincount(u_id, weights=empty, minlength=self.proven.size).astype(np.int64)
+                keys = np.concatenate([self.pair_keys, upk[new]])
+                vals = np.concatenate([self.pair_vals, empty])
+                keys, first = np.unique(keys, return_index=True)   # (another thread's duplicates)
+                self.pair_keys, self.pair_vals = keys, vals[first]
+        out[sel] = answer[inv.reshape(-1)]
+        return out
