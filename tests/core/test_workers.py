@@ -57,8 +57,11 @@ def test_processes_give_the_image_of_threads_and_of_one_thread(scene, mode, tmp_
     assert procs.stats.tiles_done == procs.stats.tiles == 9
     _assert_same(procs, threads)
     _assert_same(procs, one)
-    for key in ("shadow_rays", "shafts_tested", "shafts_empty"):
-        assert getattr(procs.stats, key) == getattr(threads.stats, key) == getattr(one.stats, key), key
+    # (the shafts are not counted alike: lower bounds keep their proofs per
+    # surface cell in one cache per process, shaftcells.py, so worker
+    # processes repeat each other's shafts and threads share theirs, also
+    # across renders; the images and rays agree all the same)
+    assert procs.stats.shadow_rays == threads.stats.shadow_rays == one.stats.shadow_rays
     if mode == "lower_bounds":
         assert procs.stats.shafts_empty > 0
 

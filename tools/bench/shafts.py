@@ -2,9 +2,15 @@
 the cost of a shaft test, on the conference room and the benchmark room.
 
     python -m tools.bench.shafts            (or: make bench-shafts)
+    python -m tools.bench.shafts --renders room area partitions
 
 Shafts from 100,000 random shading points (area-weighted on the triangles,
 offset along the normal towards the box) to random light-tree nodes' boxes.
+With --renders: per scene (tools.bench.extensions' names) one renderer at
+320x240 renders plain Lightcuts, lower bounds per surface cell
+(shaftcells.py, the default) and lower bounds per point (the old path,
+FullVisibility(cells=False)), in that order, and prints the CPU seconds
+(this process and the worker processes), cuts and shafts.
 """
 
 from __future__ import annotations
@@ -46,7 +52,33 @@ def random_shafts(scene, n_shafts, rng):
     return apex, bmin, bmax
 
 
+def compare_renders(names, width=320, height=240):
+    """Plain, lower bounds per cell, lower bounds per point: one line each."""
+    from lightcuts_core.fullvisibility import FullVisibility
+    from lightcuts_core.render import Renderer, RenderSettings
+    from tools.bench.extensions import _scene
+    for name in names:
+        renderer = Renderer(_scene(name, width, height))
+        for label, lower, cells in (("plain", False, True), ("lower, per cell", True, True),
+                                    ("lower, per point", True, False)):
+            if lower:
+                setup = renderer._setups[None]
+                setup.full_visibility = FullVisibility(setup.scene, setup.forest, renderer.offset_scale,
+                                                       cells=cells)
+            t0, c0 = time.perf_counter(), time.process_time()
+            res = renderer.render(RenderSettings(block_cuts=False, visibility_grid=False, lower_bounds=lower))
+            st = res.stats
+            print(f"{name:11s} {label:17s} wall {time.perf_counter() - t0:6.2f} s  "
+                  f"cpu {time.process_time() - c0 + st.worker_cpu_seconds:6.2f} s  cut {st.cut_mean:6.1f}  "
+                  f"shafts {st.shafts_tested} (empty {st.shafts_empty})", flush=True)
+        renderer.close()
+
+
 def main():
+    import sys
+    if "--renders" in sys.argv:
+        compare_renders(sys.argv[sys.argv.index("--renders") + 1:] or ["room", "area", "partitions"])
+        return
     rng = np.random.default_rng(0)
     for name, make in (("conference", lambda: conference_scene(n_lights=4000)),
                        ("room_with_point_lights", lambda: room_with_point_lights())):
