@@ -16,7 +16,22 @@ clear message) when that is more than what is left:
   shading points and camera paths, the images, and the camera rays' batch
   of temporaries; measured 401 B per sample at 1920x1080 and 1 sample per
   pixel, 336 B at 4: ``python -m tools.bench.city --buffers``; 765 B and
-  717 B before the camera rays were traced in batches of tiles).
+  717 B before the camera rays were traced in batches of tiles);
+- the glossy bounce's secondary shading points (specular.py: every rough
+  glossy point spawns RenderSettings.glossy_samples GGX rays whose hits
+  the frame keeps until its tiles are shaded): ``SECONDARY_POINT_BYTES``
+  per secondary point (measured: the peak grew by 510 B per secondary
+  point from 80x60 to 160x120 on the interior at 8 glossy samples, of which
+  170 B are the kept point itself, the rest the merge of the batches' points
+  and the frame's per-point work: ``python tools/bench/bench_glossy_memory.py``).
+  How many there will be depends on how many pixels see a rough glossy
+  surface, known only once rays are traced: ``check_secondary_points`` is
+  called after each batch of camera rays but the last
+  (render.CAMERA_BATCH_SAMPLES) and projects the points still to come
+  from those traced so far, so an over-budget glossy render stops with
+  NotEnoughMemory after its first batch instead of being killed by the OS.
+  A render of one batch (at most CAMERA_BATCH_SAMPLES samples) is not
+  projected.
 
 "What is left" is the smaller of the memory available to new allocations
 (Linux ``MemAvailable``) and, under ``RLIMIT_AS``, the limit minus the
@@ -30,6 +45,7 @@ from __future__ import annotations
 import os
 
 SAMPLE_BYTES = 420
+SECONDARY_POINT_BYTES = 600   # (510 B measured, rounded up)
 EMBREE_BASE_BYTES = 256 << 20
 EMBREE_BYTES_PER_THREAD = 64 << 20
 BASE_BYTES = 64 << 20   # headroom for numpy temporaries beside the estimate
@@ -103,3 +119,22 @@ def check_pixels(width: int, height: int, spp: int, n_pixels: int | None = None)
     need = SAMPLE_BYTES * n * max(int(spp), 1)
     check(need, need, f"a {width}x{height} render with {spp} sample{'s' if spp > 1 else ''} per pixel",
           "lower the resolution or the samples per pixel")
+
+
+def check_secondary_points(secondary: int, samples_done: int, samples_total: int, held_bytes: int,
+                           glossy_samples: int, width: int, height: int) -> None:
+    """After a batch of camera rays: ``secondary`` secondary points made by
+    the first ``samples_done`` of ``samples_total`` samples (held_bytes of
+    them kept). The points still to come are projected at the same rate,
+    secondary / samples_done per sample; they need SECONDARY_POINT_BYTES
+    each, plus held_bytes again for the merge of the batches' points:
+    need = SECONDARY_POINT_BYTES * secondary * (samples_total - samples_done) / samples_done + held_bytes."""
+    if secondary <= 0 or samples_done <= 0 or samples_done >= samples_total:
+        return
+    to_come = secondary * (samples_total - samples_done) / samples_done
+    need = int(SECONDARY_POINT_BYTES * to_come) + int(held_bytes)
+    total = secondary + to_come
+    check(need, need, f"the glossy bounce of a {width}x{height} render ({glossy_samples} glossy samples: "
+          f"about {total:,.0f} secondary shading points, {total / max(width * height, 1):.1f} per pixel)",
+          "lower Glossy Samples (0: the glossy lobes lit by the lights alone), the resolution or "
+          "the samples per pixel, or free memory")

@@ -327,6 +327,11 @@ def _add_aovs(images, scene: Scene, settings: RenderSettings, part, xs: np.ndarr
             out[ys, xs] = image[ys, xs]
 
 
+def _points_bytes(points) -> int:
+    """The bytes of a ShadingPoints' arrays (its fields; None ones 0)."""
+    return sum(int(getattr(v, "nbytes", 0)) for v in vars(points).values() if isinstance(v, np.ndarray))
+
+
 def _merge_paths(parts: list, starts: list, keep_camera_points: bool = True):
     """One specular.CameraPaths of batches of consecutive samples (parts[k]
     starting at sample starts[k]): sample indices shifted, arrays
@@ -710,7 +715,10 @@ class Renderer:
         weights = filter_weights(offsets, settings.filter, settings.filter_width).reshape(-1)
         spp = offsets.shape[1]
         parts, starts = [], []
-        for q0, q1 in _tile_batches(tile_id, max(CAMERA_BATCH_SAMPLES // max(spp, 1), 1)):
+        batches = _tile_batches(tile_id, max(CAMERA_BATCH_SAMPLES // max(spp, 1), 1))
+        limits = settings.path_limits()
+        secondary = held = 0   # (the secondary points of the batches so far, and their kept bytes)
+        for b, (q0, q1) in enumerate(batches):
             px = (xs[q0:q1, None] + offsets[q0:q1, :, 0]).reshape(-1)
             py = (ys[q0:q1, None] + offsets[q0:q1, :, 1]).reshape(-1)
             origin, direction = generate_rays(scene, px, py)
@@ -723,7 +731,7 @@ class Renderer:
             # (the glossy rays' random numbers per pixel and sample: a region's are the frame's)
             key = ((ys[q0:q1] * w + xs[q0:q1])[:, None] * spp + np.arange(spp)).reshape(-1)
             part = trace_camera_paths(scene, self.tracer, self.tri_normal_geo, origin, direction,
-                                      surface_points, settings.path_limits(), self.offset_scale, valid, key)
+                                      surface_points, limits, self.offset_scale, valid, key)
             if settings.vpl_compensation and scene.n_vpl and scene.vpl_clamp > 0:
                 # the clamp's removed light, gathered back (clamp_compensation.py)
                 part = compensate(part, scene, self.tracer, self.tri_normal_geo, surface_points,
@@ -734,6 +742,13 @@ class Renderer:
             parts.append(part)
             starts.append(q0 * spp)
             del origin, direction, px, py
+            if int(limits.glossy_samples) > 0 and b + 1 < len(batches):
+                # the frame keeps every secondary point: refuse before the
+                # points still to come would exhaust memory (memory.py)
+                secondary += int(np.count_nonzero(~part.primary))
+                held += _points_bytes(part.points)
+                _memory.check_secondary_points(secondary, q1 * spp, xs.size * spp, held,
+                                               int(limits.glossy_samples), w, h)
         paths = _merge_paths(parts, starts, keep_camera_points=False)
         return xs, ys, tile_id, weights, paths
 

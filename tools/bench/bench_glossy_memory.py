@@ -1,0 +1,79 @@
+"""The glossy bounce's memory on the interior: peak per pixel, and what the
+frame keeps per secondary point.
+
+    .venv/bin/python tools/bench/bench_glossy_memory.py [--sizes 80x60,160x120] [--samples 0,8]
+
+blend_scenes/interior.blend exported through the engine (bench_glossy.export),
+rendered in this process (one thread, no worker processes: every
+allocation is this process's) with RenderSettings.glossy_samples at each
+--samples value. Printed per row, from tracemalloc (numpy's arrays are
+traced): the render's peak over the memory before it, per pixel; the
+camera paths the frame keeps (Renderer._camera_paths' result: the
+primary and secondary ShadingPoints and their per-point arrays), their
+bytes per shading point; the secondary points. A peak that grows with
+the pixels is the frame's; one that does not is the tile's work (bounded
+by the tile, CAMERA_BATCH_SAMPLES and the refiner).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import sys
+import tracemalloc
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.abspath(os.path.join(HERE, "..", ".."))
+sys.path[:] = [p for p in sys.path if os.path.abspath(p or ".") != HERE]   # (bench_interior's note)
+sys.path[:0] = [ROOT, os.path.join(ROOT, "tests", "addon")]
+
+from tools.bench import bench_glossy  # noqa: E402
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", default="80x60,160x120")
+    ap.add_argument("--samples", default="0,8")
+    args = ap.parse_args(argv)
+    import lightcuts_addon
+    try:
+        lightcuts_addon.register()
+    except ValueError:
+        pass
+    from lightcuts_core import render as render_mod
+    kept = {}
+    original = render_mod.Renderer._camera_paths
+
+    def camera_paths(self, *a, **k):   # the bytes of what the frame keeps of the camera paths
+        before = tracemalloc.get_traced_memory()[0]
+        out = original(self, *a, **k)
+        kept["bytes"] = tracemalloc.get_traced_memory()[0] - before
+        kept["points"] = len(out[4].points)
+        return out
+
+    render_mod.Renderer._camera_paths = camera_paths
+    for size in args.sizes.split(","):
+        w, h = (int(v) for v in size.split("x"))
+        scene, engine_settings = bench_glossy.export(w, h)
+        base = dataclasses.replace(engine_settings, processes=False, threads=1)
+        renderer = render_mod.Renderer(scene, threads=1)
+        try:
+            for n in (int(s) for s in args.samples.split(",") if s):
+                tracemalloc.start()
+                before = tracemalloc.get_traced_memory()[0]
+                res = renderer.render(dataclasses.replace(base, glossy_samples=n))
+                peak = tracemalloc.get_traced_memory()[1] - before
+                tracemalloc.stop()
+                px = w * h
+                print(f"interior {w}x{h}, glossy samples {n}: peak {peak / 2**20:.1f} MiB "
+                      f"({peak / px:,.0f} B/pixel); camera paths kept {kept['bytes'] / 2**20:.1f} MiB, "
+                      f"{kept['points']:,} shading points ({kept['bytes'] / max(kept['points'], 1):,.0f} B/point), "
+                      f"secondary {res.stats.secondary_points:,} ({res.stats.secondary_points / px:.2f}/pixel), "
+                      f"cut mean {res.cut_size.mean():.1f}", flush=True)
+        finally:
+            renderer.close()
+
+
+if __name__ == "__main__":
+    main()
