@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import re
 import threading
 import time
 import traceback
@@ -79,6 +80,40 @@ class _PreviewProps:
 
     def __getattr__(self, name):
         return getattr(self._props, name)
+
+
+# "<Kind> '<name>'" at the start of a warning: the datablock it is about
+_NAMED = re.compile(r"^(Material|Light|Object|World|Image) '(.*?)'")
+
+
+def preview_warnings(warnings, depsgraph) -> list:
+    """The warnings a material or light preview reports: only those naming
+    the previewed data. Blender renders previews from its own preview
+    scene (a separate Main: the sphere, the floor, their materials, its
+    lamps, view layer and render settings) holding a copy of the previewed
+    material, light or world under its own name; the user set none of the
+    rest for the preview (the preview floor's material hides itself from
+    the camera with a Light Path node: warned on every material preview).
+    Kept: a warning naming a material, world or image of the user's file
+    (bpy.data), or an object (or light) whose light data is one of the
+    file's lights; dropped: the others and those naming no datablock
+    (the preview scene's settings)."""
+    user = {"Material": bpy.data.materials, "World": bpy.data.worlds, "Image": bpy.data.images}
+    lit = {ob.name for ob in depsgraph.objects
+           if ob.type == 'LIGHT' and ob.data is not None
+           and (getattr(ob.data, "original", None) or ob.data).name in bpy.data.lights}
+    kept = []
+    for message in warnings:
+        m = _NAMED.match(message)
+        if m is None:
+            continue
+        kind, name = m.groups()
+        if kind in user:
+            if name in user[kind]:
+                kept.append(message)
+        elif name in lit:
+            kept.append(message)
+    return kept
 
 
 def preview_settings(props):
@@ -209,9 +244,11 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
                 # (previews render through Blender's camera override)
                 exported = export_scene(depsgraph, _PreviewProps(props) if self.is_preview else props,
                                         camera_object=self.camera_override)
-                export_warnings = exported.warnings
+                export_warnings = (preview_warnings(exported.warnings, depsgraph) if self.is_preview
+                                   else exported.warnings)
         except ExportError as exc:
-            for message in getattr(exc, "warnings", ()):
+            messages = list(getattr(exc, "warnings", ()))
+            for message in (preview_warnings(messages, depsgraph) if self.is_preview else messages):
                 self._report('WARNING', message)
             return self._fail(str(exc))
         except Exception as exc:  # never a traceback in the user's face
