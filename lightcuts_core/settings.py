@@ -141,10 +141,11 @@ class RenderSettings:
     # lobe rougher than a mirror at a path's first glossy bounce (later
     # bounces: one), their hits shaded by Lightcuts; 0: none (the lobe is
     # lit by the lights alone). docs/MATERIALS.md, "Glossy bounce". Default
-    # 8: with the secondary points against their pixel (pixel_threshold)
-    # 8 costs less than 4 did before, for a quarter less noise
-    # (docs/PERFORMANCE.md, "The glossy bounce's cuts against the pixel").
-    glossy_samples: int = _setting(8, 0, 1024)
+    # 4: on the interior at 320x240 (docs/PERFORMANCE.md, "The textured
+    # interior against Cycles") error^2 x CPU time is 15.33%^2 x 27.6 s at
+    # 4 against 14.48%^2 x 38.9 s at 8 (x0.80), as at 80x60 (x0.79): 4 gives
+    # more image per second, 8 less noise.
+    glossy_samples: int = _setting(4, 0, 1024)
 
     def path_limits(self):
         """specular.PathLimits of these settings."""
