@@ -20,10 +20,12 @@ clear message) when that is more than what is left:
 - the glossy bounce's secondary shading points (specular.py: every rough
   glossy point spawns RenderSettings.glossy_samples GGX rays whose hits
   the frame keeps until its tiles are shaded): ``SECONDARY_POINT_BYTES``
-  per secondary point (measured: the peak grew by 510 B per secondary
-  point from 80x60 to 160x120 on the interior at 8 glossy samples, of which
-  170 B are the kept point itself, the rest the merge of the batches' points
-  and the frame's per-point work: ``python tools/bench/bench_glossy_memory.py``).
+  per secondary point (measured on the interior at 8 glossy samples: the
+  peak grew by 985 B per secondary point from 320x240 to 640x480, 510 B from
+  80x60 to 160x120; 170 B of it is the kept point itself:
+  ``python tools/bench/bench_glossy_memory.py``).
+  Not counted: a tile's own work, bounded by the tile, not by the image
+  (up to 358 MiB for a 64 x 64 tile of 40,790 points there, per thread).
   How many there will be depends on how many pixels see a rough glossy
   surface, known only once rays are traced: ``check_secondary_points`` is
   called after each batch of camera rays but the last
@@ -45,7 +47,7 @@ from __future__ import annotations
 import os
 
 SAMPLE_BYTES = 420
-SECONDARY_POINT_BYTES = 600   # (510 B measured, rounded up)
+SECONDARY_POINT_BYTES = 1000   # (510-985 B measured, docs/PERFORMANCE.md)
 EMBREE_BASE_BYTES = 256 << 20
 EMBREE_BYTES_PER_THREAD = 64 << 20
 BASE_BYTES = 64 << 20   # headroom for numpy temporaries beside the estimate

@@ -12,7 +12,8 @@ camera paths the frame keeps (Renderer._camera_paths' result: the
 primary and secondary ShadingPoints and their per-point arrays), their
 bytes per shading point; the secondary points. A peak that grows with
 the pixels is the frame's; one that does not is the tile's work (bounded
-by the tile, CAMERA_BATCH_SAMPLES and the refiner).
+by the tile, CAMERA_BATCH_SAMPLES and the refiner): the largest tile's own
+peak (workers.shade_tile's, over the memory at its start) is printed too.
 """
 
 from __future__ import annotations
@@ -53,6 +54,21 @@ def main(argv=None):
         return out
 
     render_mod.Renderer._camera_paths = camera_paths
+    from lightcuts_core import workers
+    shade_tile = workers.shade_tile
+    tile_peak = {"bytes": 0, "points": 0}
+
+    def shade_tile_traced(setup, tracer, task):   # the largest tile's own peak (threads=1: one at a time)
+        start, peak_so_far = tracemalloc.get_traced_memory()
+        tile_peak["render"] = max(tile_peak.get("render", 0), peak_so_far)   # (reset_peak drops it)
+        tracemalloc.reset_peak()
+        out = shade_tile(setup, tracer, task)
+        peak = tracemalloc.get_traced_memory()[1] - start
+        if peak > tile_peak["bytes"]:
+            tile_peak.update(bytes=peak, points=len(task.points.position))
+        return out
+
+    workers.shade_tile = shade_tile_traced
     for size in args.sizes.split(","):
         w, h = (int(v) for v in size.split("x"))
         scene, engine_settings = bench_glossy.export(w, h)
@@ -60,17 +76,20 @@ def main(argv=None):
         renderer = render_mod.Renderer(scene, threads=1)
         try:
             for n in (int(s) for s in args.samples.split(",") if s):
+                tile_peak.update(bytes=0, points=0, render=0)
                 tracemalloc.start()
                 before = tracemalloc.get_traced_memory()[0]
                 res = renderer.render(dataclasses.replace(base, glossy_samples=n))
-                peak = tracemalloc.get_traced_memory()[1] - before
+                peak = max(tracemalloc.get_traced_memory()[1], tile_peak["render"]) - before
                 tracemalloc.stop()
                 px = w * h
                 print(f"interior {w}x{h}, glossy samples {n}: peak {peak / 2**20:.1f} MiB "
                       f"({peak / px:,.0f} B/pixel); camera paths kept {kept['bytes'] / 2**20:.1f} MiB, "
                       f"{kept['points']:,} shading points ({kept['bytes'] / max(kept['points'], 1):,.0f} B/point), "
                       f"secondary {res.stats.secondary_points:,} ({res.stats.secondary_points / px:.2f}/pixel), "
-                      f"cut mean {res.cut_size.mean():.1f}", flush=True)
+                      f"cut mean {res.cut_size.mean():.1f}; largest tile's own peak "
+                      f"{tile_peak['bytes'] / 2**20:.1f} MiB ({tile_peak['points']:,} points, "
+                      f"{tile_peak['bytes'] / max(tile_peak['points'], 1):,.0f} B/point)", flush=True)
         finally:
             renderer.close()
 
