@@ -24,8 +24,10 @@ clear message) when that is more than what is left:
   peak grew by 985 B per secondary point from 320x240 to 640x480, 510 B from
   80x60 to 160x120; 170 B of it is the kept point itself:
   ``python tools/bench/bench_glossy_memory.py``).
-  Not counted: a tile's own work, bounded by the tile, not by the image
-  (up to 358 MiB for a 64 x 64 tile of 40,790 points there, per thread).
+  Not counted: a tile's own work, which grows with the tile's points
+  (about quadratically), not with the image: 358 MiB for a 64 x 64 tile of
+  40,790 points at 320x240, 1,298 MiB for one of 73,787 at 640x480, per
+  thread (SECONDARY_POINT_BYTES, 2.5x the frame's own ~400 B, covers some).
   How many there will be depends on how many pixels see a rough glossy
   surface, known only once rays are traced: ``check_secondary_points`` is
   called after each batch of camera rays but the last
