@@ -93,6 +93,8 @@ def compensate(paths: CameraPaths, scene, tracer, tri_normal_geo, surface_points
     if parent.size == 0:
         return unchanged
     hits = tracer.intersect(origin, direction)
+    # (traced: counted whether or not they find anything to gather)
+    unchanged = dataclasses.replace(unchanged, rays=paths.rays + int(parent.size))
     near = (hits.tri >= 0) & np.isfinite(hits.t) & (hits.t < d_min)
     hits.tri[~near] = -1
     hit, y, surf = surface_points(scene, tri_normal_geo, origin, direction, hits)
