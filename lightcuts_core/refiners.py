@@ -81,6 +81,16 @@ def secondary_cuts(points, secondary, sample, primary, res_p, floor, shade):
     return shade(points.take(secondary), floors)
 
 
+# Points per refine_cuts call of a cut per point (PixelRefiner._cuts): the
+# largest tile of the 640x480 interior with 8 glossy samples held 73,787
+# points and its cuts peaked at 1.3 GB in one call; at 320x240 the largest
+# tile (40,790 points) peaked at 357.8 MiB in one call, 309.2 MiB in chunks
+# of 16,384 and 154.1 MiB in chunks of 4,096 (docs/PERFORMANCE.md, "The
+# glossy bounce's secondary points"). 4,096 is a 64 x 64 tile's camera
+# points at 1 spp: no call is narrower than a tile's primary points were.
+POINT_CHUNK = 4096
+
+
 @dataclasses.dataclass(frozen=True)
 class PixelRefiner:
     """A cut per point: error (relative), max_cut (nodes), floor (the
@@ -100,9 +110,26 @@ class PixelRefiner:
                    bool(settings.pixel_threshold))
 
     def _cuts(self, points, setup, tracer, floor):
+        """refine_cuts over the points in chunks of at most POINT_CHUNK
+        (a cut per point: each point's cut is the same in any chunk; the
+        wavefront's work arrays grow with points x cut, so a tile dense with
+        secondary points is bounded by the chunk, not by its points)."""
         from .lightcuts import refine_cuts
-        return refine_cuts(points, setup.forest, setup.scene, tracer, self.error, self.max_cut, setup.offset_scale,
-                           visibility=setup.visibility, full_visibility=setup.full_visibility, floor=floor)
+
+        def cuts(pts, fl):
+            return refine_cuts(pts, setup.forest, setup.scene, tracer, self.error, self.max_cut,
+                               setup.offset_scale, visibility=setup.visibility,
+                               full_visibility=setup.full_visibility, floor=fl)
+
+        n = points.position.shape[0]
+        if n <= POINT_CHUNK:
+            return cuts(points, floor)
+        parts = []
+        for a in range(0, n, POINT_CHUNK):
+            rows = np.arange(a, min(a + POINT_CHUNK, n))
+            fl = floor[rows] if np.ndim(floor) else floor
+            parts.append((rows, cuts(points.take(rows), fl)))
+        return merge_results(n, *parts)
 
     def shade(self, points, xy, setup, tracer, sample=None):
         """sample (P,) int or None: each point's sample (render.py); with it

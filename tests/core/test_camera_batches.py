@@ -83,3 +83,22 @@ def test_tile_batches_are_runs_of_whole_tiles():
         assert q1 - q0 <= 8 or len(np.unique(tile_id[q0:q1])) == 1  # bounded, unless one tile is larger
     assert _tile_batches(tile_id, 10 ** 6) == [(0, tile_id.size)]
     assert _tile_batches(np.zeros(0, np.int64), 8) == [(0, 0)]
+
+
+@pytest.mark.parametrize("case", ["per pixel, spp 4, gaussian", "mirror (secondary points)", "indirect"])
+def test_cuts_per_point_in_chunks_give_the_image_of_one_call(case, tmp_path, monkeypatch):
+    """refiners.POINT_CHUNK bounds a tile's points per refine_cuts call (a
+    tile dense with secondary points); the image and the statistics are
+    those of one call over the tile."""
+    from lightcuts_core import refiners
+    make, kw = CASES[case]
+    one = _render(make, kw, tmp_path / "one")
+    monkeypatch.setattr(refiners, "POINT_CHUNK", 7)
+    chunked = _render(make, kw, tmp_path / "chunked")
+    for field in FIELDS:
+        a, b = getattr(one, field), getattr(chunked, field)
+        assert (a is None) == (b is None), field
+        if a is not None:
+            np.testing.assert_array_equal(a, b, err_msg=field)
+    for key in ("cut_mean", "cut_max", "shadow_rays", "secondary_points"):
+        assert getattr(one.stats, key) == getattr(chunked.stats, key), key
