@@ -139,7 +139,9 @@ def verify_image(path: str, width: int | None, height: int | None, nchannels: in
         sub = 0
         while inp.seek_subimage(sub, 0):
             spec = inp.spec()
-            data = inp.read_image(0, spec.nchannels, oiio.FLOAT)
+            # (subimage, miplevel, channels: the 3-argument form reads
+            # the first part's pixels for every part)
+            data = inp.read_image(sub, 0, 0, spec.nchannels, oiio.FLOAT)
             if data is None or inp.has_error:
                 raise OutputError(f"cannot write {target}: the file written is incomplete "
                                   f"({inp.geterror().strip() or 'read failed'}; disk full?)")
@@ -229,7 +231,7 @@ def read_exr(path: str | os.PathLike) -> dict[str, np.ndarray]:
         sub = 0
         while inp.seek_subimage(sub, 0):
             spec = inp.spec()
-            data = inp.read_image(0, spec.nchannels, oiio.FLOAT)
+            data = inp.read_image(sub, 0, 0, spec.nchannels, oiio.FLOAT)   # (as verify_image)
             data = np.asarray(data).reshape(spec.height, spec.width, spec.nchannels)
             for c, name in enumerate(spec.channelnames):
                 channels[name] = data[..., c].copy()

@@ -465,3 +465,29 @@ def test_failed_scene_save_keeps_the_previous_file(scene_file, monkeypatch):
     assert open(scene_file, "rb").read() == before
     assert load_scene(scene_file).width == 24
     assert _leftovers(os.path.dirname(scene_file)) == []
+
+
+def test_read_exr_reads_every_part_of_a_multi_part_file(tmp_path):
+    """Blender's multilayer EXR is one part per pass: each part's channels
+    hold that part's pixels (they all read the first part's before)."""
+    import OpenImageIO as oiio
+    from lightcuts_core.output import read_exr
+    path = str(tmp_path / "parts.exr")
+    planes = {"ViewLayer.Combined": 1.0, "ViewLayer.Combined_warm": 2.0, "ViewLayer.Combined_cool": 3.0}
+    specs = []
+    for name in planes:
+        spec = oiio.ImageSpec(5, 4, 3, oiio.FLOAT)
+        spec.channelnames = tuple(f"{name}.{c}" for c in "RGB")
+        spec.attribute("name", name)
+        specs.append(spec)
+    out = oiio.ImageOutput.create(path)
+    assert out.open(path, specs), oiio.geterror()
+    for i, value in enumerate(planes.values()):
+        if i:
+            assert out.open(path, specs[i], "AppendSubimage"), out.geterror()
+        out.write_image(np.full((4, 5, 3), value, np.float32))
+    out.close()
+    channels = read_exr(path)
+    for name, value in planes.items():
+        for c in "RGB":
+            np.testing.assert_array_equal(channels[f"{name}.{c}"], value, err_msg=f"{name}.{c}")
