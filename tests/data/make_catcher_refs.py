@@ -29,41 +29,16 @@ import bpy  # noqa: E402
 
 import catcher_scenes  # noqa: E402
 import matched_scenes  # noqa: E402
+from tools.bench.cycles_reference import read_layers, write_rgb  # noqa: E402
 
 
 def _read(path):
     """{'Combined': (H,W,4), 'Shadow Catcher': (H,W,3)} of a Blender multilayer EXR."""
-    import OpenImageIO as oiio
-    inp = oiio.ImageInput.open(str(path))
-    chans = {}
-    sub = 0
-    while inp.seek_subimage(sub, 0):
-        spec = inp.spec()
-        px = np.asarray(inp.read_image(sub, 0, 0, spec.nchannels, oiio.FLOAT)).reshape(
-            spec.height, spec.width, spec.nchannels)
-        for c, name in enumerate(spec.channelnames):
-            layer, _, chan = name.rpartition(".")
-            chans.setdefault(layer.split(".", 1)[-1], {})[chan] = px[..., c].astype(np.float64)
-        sub += 1
-    inp.close()
+    chans = read_layers(path)
     out = {"Combined": np.stack([chans["Combined"][c] for c in "RGBA"], -1)}
     if "Shadow Catcher" in chans:
         out["Shadow Catcher"] = np.stack([chans["Shadow Catcher"][c] for c in "RGB"], -1)
     return out
-
-
-def _write(path, pixels, meta):
-    import OpenImageIO as oiio
-    h, w, c = pixels.shape
-    spec = oiio.ImageSpec(w, h, c, oiio.FLOAT)
-    for k, v in meta.items():
-        spec.attribute(k, v)
-    tmp = path + ".tmp.exr"
-    out = oiio.ImageOutput.create(tmp)
-    out.open(tmp, spec)
-    out.write_image(np.ascontiguousarray(pixels, np.float32))
-    out.close()
-    os.replace(tmp, path)
 
 
 def render(samples, seed, pass_on, tmp, opaque=False):
@@ -98,7 +73,7 @@ def main(argv=None):
             ref = np.concatenate(planes, -1)
             diff = np.abs(a["Combined"][..., 3] - b["Combined"][..., 3]) / 2
             noise = float(np.sqrt(np.mean(diff ** 2)))
-            _write(os.path.join(HERE, name), ref, {"lightcuts:samples": args.samples,
+            write_rgb(os.path.join(HERE, name), ref, {"lightcuts:samples": args.samples,
                                                     "lightcuts:alpha_noise_abs": noise})
             print(f"{name}: {args.samples} spp, alpha noise (rms, absolute) {noise:.5f}", flush=True)
 

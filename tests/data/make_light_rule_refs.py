@@ -29,26 +29,15 @@ import bpy  # noqa: E402
 import light_rule_scenes  # noqa: E402
 import matched_scenes  # noqa: E402
 from make_cycles_refs import converge  # noqa: E402
+from tools.bench.cycles_reference import read_layers  # noqa: E402
 
 
 def _read_layers(path):
-    """{pass name: (H,W,3) float64} of a Blender multilayer EXR (RGB passes)."""
-    import OpenImageIO as oiio
-    inp = oiio.ImageInput.open(str(path))
-    out = {}
-    sub = 0
-    while inp.seek_subimage(sub, 0):
-        spec = inp.spec()
-        px = np.asarray(inp.read_image(sub, 0, 0, spec.nchannels, oiio.FLOAT)).reshape(
-            spec.height, spec.width, spec.nchannels)
-        for c, name in enumerate(spec.channelnames):
-            layer, _, chan = name.rpartition(".")
-            out.setdefault(layer.split(".", 1)[-1], {})[chan] = px[..., c]
-        sub += 1
-    inp.close()
-    layers = {k: np.stack([v[c] for c in "RGB"], -1).astype(np.float64) for k, v in out.items()
-              if all(c in v for c in "RGB")}
-    layers["Combined.A"] = out["Combined"]["A"].astype(np.float64)
+    """{pass name: (H,W,3) float64} of a Blender multilayer EXR (RGB passes),
+    and "Combined.A"."""
+    out = read_layers(path)
+    layers = {k: np.stack([v[c] for c in "RGB"], -1) for k, v in out.items() if all(c in v for c in "RGB")}
+    layers["Combined.A"] = out["Combined"]["A"]
     return layers
 
 

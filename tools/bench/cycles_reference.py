@@ -10,6 +10,8 @@ references (tests/addon/matched_scenes.py, tests/data/make_cycles_refs.py).
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 
@@ -81,17 +83,31 @@ def read_rgb(path) -> np.ndarray:
     return np.asarray(px, np.float64)[..., :3]
 
 
+def read_layers(path) -> dict:
+    """{pass name: {channel: (H,W) float64}} of a Blender multilayer EXR
+    ("ViewLayer.Combined.R" -> ["Combined"]["R"]; lightcuts_core.output.read_exr)."""
+    from lightcuts_core.output import read_exr
+    layers: dict = {}
+    for name, plane in read_exr(path).items():
+        layer, _, chan = name.rpartition(".")
+        layers.setdefault(layer.split(".", 1)[-1], {})[chan] = plane.astype(np.float64)
+    return layers
+
+
 def write_rgb(path, rgb, attributes=None) -> None:
-    """Write (H,W,3) RGB as a float32 zip-compressed EXR with ``attributes``
-    in its header."""
+    """Write (H,W,C) float pixels (RGB, or RGBA and more) as a float32
+    zip-compressed EXR with ``attributes`` in its header, through a
+    temporary file renamed into place."""
     import OpenImageIO as oiio
-    h, w, _ = rgb.shape
-    spec = oiio.ImageSpec(w, h, 3, oiio.FLOAT)
+    h, w, c = rgb.shape
+    spec = oiio.ImageSpec(w, h, c, oiio.FLOAT)
     spec.attribute("compression", "zip")
     for key, value in (attributes or {}).items():
         spec.attribute(key, value)
-    out = oiio.ImageOutput.create(str(path))
-    if out is None or not out.open(str(path), spec):
+    tmp = f"{path}.tmp.exr"
+    out = oiio.ImageOutput.create(tmp)
+    if out is None or not out.open(tmp, spec):
         raise RuntimeError(f"{path}: {oiio.geterror()}")
     out.write_image(np.ascontiguousarray(rgb, np.float32))
     out.close()
+    os.replace(tmp, str(path))
