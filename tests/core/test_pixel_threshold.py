@@ -8,9 +8,8 @@ error 0 still the reference."""
 import numpy as np
 import pytest
 
-from lightcuts_core.camera import look_at
 from lightcuts_core.pixel_threshold import secondary_floors
-from test_specular import CONTENT_MATS, _content, make_scene, quad, render
+from test_specular import _glossy_room, render
 
 LUM = np.float64([0.2126, 0.7152, 0.0722])
 
@@ -31,7 +30,6 @@ def test_floors_are_the_primary_estimate_shared_by_the_samples_secondary_points(
 def _glossy_many_lights():
     """test_specular's glossy room (a GGX floor over a diffuse base, an
     alpha card, a mirror) lit by 300 point lights under the ceiling."""
-    from lightcuts_core import shader_nodes as sn
     rng = np.random.default_rng(1)
     n = 300
     lights = dict(omni_position=np.float32(np.c_[rng.uniform(0.5, 5.5, n), rng.uniform(-2.5, 2.5, n),
@@ -39,15 +37,7 @@ def _glossy_many_lights():
                   omni_intensity=np.float32(rng.uniform(0.01, 0.03, (n, 3))),
                   omni_spot_axis=np.float32([[0, 0, -1]] * n), omni_spot_cos_half=np.float32([-2.0] * n),
                   omni_spot_blend=np.float32([0.0] * n))
-    mats = [dict(diffuse=0.3, specular=1.0)] + CONTENT_MATS[1:] + [dict(specular=0.8, exponent=1e4)]
-    quads = _content() + [(quad((0, 0, 1.5), (0, 6, 0), (0, 0, 3)), 3)]
-    scene = make_scene(quads, mats, look_at((5.0, -3.5, 1.6), (1.0, 0.5, 0.3)), **lights)
-    floor = sn.Program([sn.Op("bsdf_diffuse", 0, [[0.3, 0.25, 0.2], None]),
-                        sn.Op("bsdf_glossy", 1, [[0.6, 0.6, 0.6], [0.35], None]),
-                        sn.Op("add_shader", 2, [0, 1])], 3, 2).to_json()
-    scene.mat_program = (floor, "", "", "")
-    scene.world_color = np.float32([0.05, 0.08, 0.1])
-    return scene.validate()
+    return _glossy_room(lights)
 
 
 @pytest.fixture(scope="module")

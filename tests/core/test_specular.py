@@ -499,14 +499,14 @@ def test_glossy_rays_skip_emitters_that_are_lights():
     np.testing.assert_array_equal(lights.emission, camera_only.emission)
 
 
-def _glossy_room():
+def _glossy_room(lights=None):
     """The content (diffuse floor replaced by a roughness-0.35 Principled-like
     glossy floor: a diffuse base under a GGX coat) lit by the content's
-    lights, plus an alpha card and a mirror."""
+    lights (or `lights`, Scene light fields), plus an alpha card and a mirror."""
     from lightcuts_core import shader_nodes as sn
     mats = [dict(diffuse=0.3, specular=1.0)] + CONTENT_MATS[1:] + [dict(specular=0.8, exponent=1e4)]
     quads = _content() + [(quad((0, 0, 1.5), (0, 6, 0), (0, 0, 3)), 3)]
-    scene = make_scene(quads, mats, look_at((5.0, -3.5, 1.6), (1.0, 0.5, 0.3)), **CONTENT_LIGHTS)
+    scene = make_scene(quads, mats, look_at((5.0, -3.5, 1.6), (1.0, 0.5, 0.3)), **(lights or CONTENT_LIGHTS))
     floor = sn.Program([sn.Op("bsdf_diffuse", 0, [[0.3, 0.25, 0.2], None]),
                         sn.Op("bsdf_glossy", 1, [[0.6, 0.6, 0.6], [0.35], None]),
                         sn.Op("add_shader", 2, [0, 1])], 3, 2).to_json()
