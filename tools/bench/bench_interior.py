@@ -37,9 +37,15 @@ error: from the sweep's measured error-vs-time slope (a least-squares
 line of log error against log time over the sweep points, corrected
 errors), extrapolated (or interpolated) to Lightcuts' corrected error;
 the 1/sqrt(spp) law from the nearest point beside it; both in wall and in
-CPU seconds (Lightcuts' CPU includes its worker processes'; on a shared
-machine the CPU figures are the steadier). The script says which sweep
-points the slope comes from.
+CPU seconds (on a shared machine the CPU figures are the steadier). The
+script says which sweep points the slope comes from.
+
+CPU seconds are every process's (cpu_since): this one's, all its threads
+(Cycles renders in threads of this process), plus each worker process's
+from /proc/PID/stat (Lightcuts' tiles run in worker processes; their
+start-up and set-up included); Lightcuts' line also prints the workers' own
+count (their replies' process_time, worker_cpu_seconds) beside it, and
+every render the 1-minute load average at its start and end.
 """
 
 from __future__ import annotations
@@ -51,6 +57,7 @@ import importlib
 import json
 import math
 import os
+import resource
 import sys
 import time
 
@@ -79,6 +86,62 @@ def errors(img, ref):
     return mean_rel, rmse
 
 
+def _process_cpu(stat_text):
+    """utime + stime seconds of one /proc/PID/stat line (fields 14 and 15; the
+    name in parentheses may hold spaces)."""
+    fields = stat_text[stat_text.rindex(")") + 2:].split()   # fields[0] is field 3 (state)
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def cpu_snapshot():
+    """The CPU seconds of every process this one runs on: its own (all its
+    threads: Cycles' render threads, Embree's, numpy's), each live descendant's
+    (/proc/PID/stat: the Lightcuts worker processes, wherever their CPU went,
+    start-up and set-up included) and its reaped children's (getrusage).
+    (own, {pid: seconds}, reaped); linux (without /proc: own and reaped only)."""
+    children, cpu = {}, {}
+    try:
+        names = [d for d in os.listdir("/proc") if d.isdigit()]
+    except OSError:
+        names = []
+    for d in names:
+        try:
+            with open(f"/proc/{d}/stat") as fh:
+                text = fh.read()
+        except OSError:
+            continue            # (a process that ended meanwhile)
+        ppid = int(text[text.rindex(")") + 2:].split()[1])
+        children.setdefault(ppid, []).append(int(d))
+        cpu[int(d)] = _process_cpu(text)
+    mine, todo = {}, list(children.get(os.getpid(), []))
+    while todo:
+        pid = todo.pop()
+        mine[pid] = cpu[pid]
+        todo.extend(children.get(pid, []))
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return time.process_time(), mine, ru.ru_utime + ru.ru_stime
+
+
+def cpu_since(before):
+    """CPU seconds of every process (this one, its descendants, its reaped
+    children) since cpu_snapshot() ``before``: (all, own, descendants')."""
+    own0, kids0, reaped0 = before
+    own1, kids1, reaped1 = cpu_snapshot()
+    kids = sum(t - kids0.get(pid, 0.0) for pid, t in kids1.items())
+    # a child reaped meanwhile: its whole life is in getrusage; its part before is not this render's
+    gone = sum(t for pid, t in kids0.items() if pid not in kids1)
+    kids += max(reaped1 - reaped0 - gone, 0.0)
+    return own1 - own0 + kids, own1 - own0, kids
+
+
+def load_average():
+    """The 1-minute load average ("-" where the system has none)."""
+    try:
+        return f"{os.getloadavg()[0]:.2f}"
+    except OSError:
+        return "-"
+
+
 def corrected(e, e_ref):
     return math.sqrt(max(e * e - e_ref * e_ref, 0.0))
 
@@ -99,18 +162,27 @@ def load(width, height):
 
 
 def render_cycles(width, height, samples, seed, threads, path):
-    """(RGB, wall seconds, CPU seconds) of one Cycles render."""
+    """(RGB, wall seconds, CPU seconds, load averages at start and end) of one
+    Cycles render (CPU: every process's, cpu_since; Cycles renders in
+    threads of this one)."""
     scene, specular_scenes = load(width, height)
     specular_scenes.cycles_settings_specular(scene, samples, seed, threads)
     scene.render.filepath = path
-    t0, c0 = time.perf_counter(), time.process_time()
+    load0 = load_average()
+    t0, c0 = time.perf_counter(), cpu_snapshot()
     bpy.ops.render.render(write_still=True)
-    return read_rgb(path), time.perf_counter() - t0, time.process_time() - c0
+    wall, (cpu, _, _) = time.perf_counter() - t0, cpu_since(c0)
+    return read_rgb(path), wall, cpu, (load0, load_average())
 
 
 def render_lightcuts(width, height, path, glossy_samples=None, pixel_threshold=None):
-    """(RGB, wall seconds, CPU seconds incl. workers, stats) through the engine at its defaults
-    (glossy_samples: its Glossy Samples instead; pixel_threshold: RenderSettings.pixel_threshold)."""
+    """(RGB, wall seconds, CPU seconds of every process (cpu_since: this one's
+    threads and the worker processes', from /proc), stats) through the engine
+    at its defaults (glossy_samples: its Glossy Samples instead;
+    pixel_threshold: RenderSettings.pixel_threshold). stats gains
+    cpu_own / cpu_descendants (cpu_since's split), cpu_reported (this
+    process plus the workers' own replies, worker_cpu_seconds) and
+    load_start / load_end."""
     scene, _ = load(width, height)
     scene.render.engine = "LIGHTCUTS"
     if glossy_samples is not None:
@@ -122,18 +194,22 @@ def render_lightcuts(width, height, path, glossy_samples=None, pixel_threshold=N
     if pixel_threshold is not None:   # (a core setting the add-on does not show)
         engine.make_settings = lambda props: dataclasses.replace(make_settings(props),
                                                                  pixel_threshold=pixel_threshold)
-    t0, c0 = time.perf_counter(), time.process_time()
+    load0 = load_average()
+    t0, c0 = time.perf_counter(), cpu_snapshot()
     try:
         bpy.ops.render.render(write_still=True)
     finally:
         engine.make_settings = make_settings
-    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    wall, (cpu, cpu_own, cpu_kids) = time.perf_counter() - t0, cpu_since(c0)
     record = engine.LAST_RENDER
     if record.get("error") or not record.get("stats"):
         raise SystemExit(f"Lightcuts render failed: {record.get('error') or 'the engine did not run'}")
     stats = record["stats"].as_dict()   # (a flat dict; the engine's own times beside the phases)
     stats.update({f"time_{k}": v for k, v in dataclasses.asdict(record["times"]).items()})
-    return read_rgb(path), wall, cpu + float(stats.get("worker_cpu_seconds", 0.0)), stats
+    stats.update(cpu_own=cpu_own, cpu_descendants=cpu_kids,
+                 cpu_reported=cpu_own + float(stats.get("worker_cpu_seconds", 0.0)),
+                 load_start=load0, load_end=load_average())
+    return read_rgb(path), wall, cpu, stats
 
 
 def reference(width, height, samples, threads, cache):
@@ -151,7 +227,7 @@ def reference(width, height, samples, threads, cache):
     os.makedirs(cache, exist_ok=True)
     halves, seconds = [], 0.0
     for seed in (1, 2):
-        img, wall, _ = render_cycles(width, height, samples // 2, seed, threads, path + f".seed{seed}.exr")
+        img, wall, _, _ = render_cycles(width, height, samples // 2, seed, threads, path + f".seed{seed}.exr")
         halves.append(img)
         seconds += wall
         print(f"  reference half, seed {seed}: {samples // 2} spp, {wall:.1f} s", flush=True)
@@ -214,7 +290,10 @@ def run_lightcuts(width, height, out, glossy, ref, e_ref, r_ref, pixel_threshold
     label = "defaults" if glossy is None else f"Glossy Samples {glossy}"
     if pixel_threshold is not None:
         label += f", pixel threshold {'on' if pixel_threshold else 'off'}"
-    print(f"Lightcuts ({label}): {wall:.1f} s wall, {cpu:.1f} s CPU; {stats['lights']} lights, cut mean "
+    print(f"Lightcuts ({label}): {wall:.1f} s wall, {cpu:.1f} s CPU of all processes (this one "
+          f"{stats['cpu_own']:.1f}, its workers {stats['cpu_descendants']:.1f}; the workers' own count "
+          f"gives {stats['cpu_reported']:.1f}), load {stats['load_start']} -> {stats['load_end']}; "
+          f"{stats['lights']} lights, cut mean "
           f"{stats['cut_mean']:.1f}, secondary points {stats.get('secondary_points')}; mean relative error "
           f"{100 * lc_mean:.2f}% (corr. {100 * lc_mean_c:.2f}%), relative RMSE {100 * lc_rmse:.2f}% "
           f"(corr. {100 * lc_rmse_c:.2f}%), luminance ratio {y.mean() / yr.mean():.4f}; phases: "
@@ -231,10 +310,12 @@ def run_sweep(width, height, args, out, ref, e_ref, r_ref, wall, cpu, lc_mean_c)
     """Cycles at each sweep count and its time to Lightcuts' error (the last run's)."""
     rows = []
     for n in args.sweep:
-        cimg, cwall, ccpu = render_cycles(width, height, n, 7, args.threads, out + f"_cycles_{n}.exr")
+        cimg, cwall, ccpu, (l0, l1) = render_cycles(width, height, n, 7, args.threads,
+                                                    out + f"_cycles_{n}.exr")
         m, r = errors(cimg, ref)
         rows.append((n, cwall, corrected(m, e_ref), ccpu))
-        print(f"Cycles {n} spp: {cwall:.1f} s wall, {ccpu:.1f} s CPU; mean relative error {100 * m:.2f}% "
+        print(f"Cycles {n} spp: {cwall:.1f} s wall, {ccpu:.1f} s CPU, load {l0} -> {l1}; mean relative "
+              f"error {100 * m:.2f}% "
               f"(corr. {100 * corrected(m, e_ref):.2f}%), relative RMSE {100 * r:.2f}% "
               f"(corr. {100 * corrected(r, r_ref):.2f}%)", flush=True)
     for label, col, own in (("wall", 1, wall), ("CPU", 3, cpu)):
