@@ -142,3 +142,32 @@ def check_secondary_points(secondary: int, samples_done: int, samples_total: int
           f"about {total:,.0f} secondary shading points, {total / max(width * height, 1):.1f} per pixel)",
           "lower Glossy Samples (0: the glossy lobes lit by the lights alone), the resolution or "
           "the samples per pixel, or free memory")
+
+
+class traced_peak:
+    """``with traced_peak() as p: ...``: p.bytes, the peak of tracemalloc's
+    traced memory inside the block over the memory traced at its start
+    (numpy's arrays are traced), for benchmarks and tests (nothing at run
+    time reads it; tracemalloc must be tracing). Nests: an enclosing block's
+    peak still counts what an inner block's reset of the peak dropped."""
+
+    _open: list = []
+
+    def __enter__(self):
+        import tracemalloc
+        current, peak = tracemalloc.get_traced_memory()
+        for outer in traced_peak._open:   # (reset_peak below drops their peak so far)
+            outer._seen = max(outer._seen, peak)
+        tracemalloc.reset_peak()
+        self.start, self._seen, self.bytes = current, current, 0
+        traced_peak._open.append(self)
+        return self
+
+    def __exit__(self, *exc):
+        import tracemalloc
+        traced_peak._open.remove(self)
+        peak = max(tracemalloc.get_traced_memory()[1], self._seen)
+        for outer in traced_peak._open:
+            outer._seen = max(outer._seen, peak)
+        self.bytes = peak - self.start   # bytes = max over the block of traced - traced at entry
+        return False

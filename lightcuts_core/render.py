@@ -289,6 +289,50 @@ class _Frame:
         return Tile(int(xx.min()), int(yy.min()), int(xx.max()) + 1, int(yy.max()) + 1, result)
 
 
+class _PointPixels:
+    """The pixel (x, y) of a frame's shading points, gathered when asked
+    instead of kept as a (P,2) array of the whole frame: pixels[index] ->
+    (K,2) int64 for the points ``index`` (K,) (of ``rows`` when given: the
+    pre-pass's points are the frame's points rows); (-1, -1) for points
+    reached through specular paths (they get cuts of their own,
+    workers.shade_tile). xs, ys (Q,) the pixels in tile order; the sample s
+    is of pixel s // spp."""
+
+    def __init__(self, xs, ys, spp, point_sample, primary, rows=None):
+        self.xs, self.ys, self.spp, self.point_sample, self.primary, self.rows = xs, ys, spp, point_sample, \
+            primary, rows
+
+    def __getitem__(self, index) -> np.ndarray:
+        index = np.asarray(index) if self.rows is None else self.rows[index]
+        pixel = self.point_sample[index] // self.spp
+        xy = np.stack([self.xs[pixel], self.ys[pixel]], axis=1)
+        xy[~self.primary[index]] = -1
+        return xy
+
+    def of_rows(self, rows) -> "_PointPixels":
+        return _PointPixels(self.xs, self.ys, self.spp, self.point_sample, self.primary, rows)
+
+
+@dataclasses.dataclass
+class _PointRows:
+    """The rows ``rows`` (K,) of a frame's ShadingPoints ``points`` for the
+    grid's pre-pass (visgrid_frame.frame_grid reads positions and geometric
+    normals and takes subsets to shade): position and geo_normal (K,3)
+    gathered (24 B per row), take(index) = points.take(rows[index]); no copy
+    of the other fields (the frame's camera hits among its glossy bounce's
+    secondary points)."""
+
+    points: ShadingPoints
+    rows: np.ndarray
+
+    def __post_init__(self):
+        self.position = self.points.position[self.rows]
+        self.geo_normal = self.points.geo_normal[self.rows]
+
+    def take(self, index) -> ShadingPoints:
+        return self.points.take(self.rows[index])
+
+
 def _tile_batches(tile_id: np.ndarray, max_pixels: int) -> list:
     """[(q0, q1)] runs of whole tiles over pixels in tile order (tile_id
     (Q,) sorted), each at most max_pixels pixels unless a single tile is
@@ -567,9 +611,10 @@ class Renderer:
 
     def frame_visibility(self, setup: LightSetup, points, xy, settings: "RenderSettings", cancel=None):
         """The adaptive visibility grid of one frame (visgrid_frame.py):
-        (grid or None, stats). points: the frame's ShadingPoints, xy (P,2)
-        their pixels. Built on the direct lights (the VPL tree's nodes are
-        never invisible, as with the whole grid)."""
+        (grid or None, stats). points: the frame's ShadingPoints (or
+        _PointRows of them), xy their pixels: xy[index] (K,2) for the points
+        index (K,) (an array or _PointPixels). Built on the direct lights
+        (the VPL tree's nodes are never invisible, as with the whole grid)."""
         from .visgrid_frame import frame_grid
         direct = self._setups[None]
         if setup is not direct and not _extends(setup.forest, direct.forest):
@@ -584,15 +629,18 @@ class Renderer:
         return frame_grid(direct.scene, direct.forest, self.tracer, points, shade,
                           cache_dir=settings.visibility_cache_dir, cancel=cancel, seed=settings.seed)
 
-    def _clamped_energy(self, setup: LightSetup, points) -> float:
+    def _clamped_energy(self, setup: LightSetup, points, rows=None) -> float:
         """Fraction of the VPLs' light that the clamp removes, measured at
         up to CLAMP_PROBE_POINTS shading points of this view (every VPL,
-        every shadow ray, diffuse part)."""
+        every shadow ray, diffuse part): of the points ``rows`` (K,) of
+        ``points`` (None: all of them)."""
         from .instant_radiosity import clamped_energy_fraction
-        n = points.position.shape[0]
+        n = points.position.shape[0] if rows is None else len(rows)
         k = min(n, CLAMP_PROBE_POINTS, max(32, CLAMP_PROBE_PAIRS // max(len(setup.vpls), 1)))
         # evenly spaced in tile order: spread over the whole image
         probe = np.unique(np.linspace(0, n - 1, k).round().astype(np.int64))
+        if rows is not None:   # (the probe's points only: no copy of the rows)
+            probe = rows[probe]
         return clamped_energy_fraction(points.position[probe], points.geo_normal[probe],
                                        points.diffuse[probe], setup.vpls, self.tracer,
                                        setup.scene.vpl_clamp, offset=self.offset_scale)
@@ -797,21 +845,21 @@ class Renderer:
         with timer("camera_rays"):
             xs, ys, tile_id, weights, paths = self._camera_paths(scene, settings, pixels, aov_images)
             points, point_sample = paths.points, paths.sample
+        # The camera hits (None: every point is one); the pre-passes read
+        # the frame's points through them without a copy of the points.
+        prim = None if paths.primary.all() else np.flatnonzero(paths.primary)
         if setup.vpls is not None and len(setup.vpls) and setup.clamped_energy is None and len(points):
             with timer("vpl_generation"):
                 # (the camera's own points: not the compensation's weighted ones)
-                probed = points if paths.primary.all() else points.take(np.flatnonzero(paths.primary))
-                setup.clamped_energy = self._clamped_energy(setup, probed)
+                setup.clamped_energy = self._clamped_energy(setup, points, prim)
 
         frame = _Frame(scene, forest.n_light_groups, paths, xs, ys, tile_id, spp, weights, list(notes))
         result = frame.result
         if grid_warning:
             result.warnings.append(grid_warning)
         result.aovs = aov_images
-        # Pixel of each shading point; (-1, -1) for points reached through
-        # specular paths (they get cuts of their own, workers.shade_tile).
-        sample_xy = np.stack([np.repeat(xs, spp)[point_sample], np.repeat(ys, spp)[point_sample]], axis=1)
-        sample_xy[~paths.primary] = -1
+        # Pixel of each shading point, per tile (_PointPixels: no (P,2) array).
+        pixels_of = _PointPixels(xs, ys, spp, point_sample, paths.primary)
         floor_white = 0.0
         if not settings.reference and settings.error_floor_luminance is None and settings.error_floor > 0:
             with timer("error_floor"):
@@ -822,11 +870,10 @@ class Renderer:
             try:
                 with timer("preprocess"):
                     # (the camera hits; no copy when every point is one)
-                    if paths.primary.all():
-                        prim_points, prim_xy = points, sample_xy
+                    if prim is None:
+                        prim_points, prim_xy = points, pixels_of
                     else:
-                        prim = np.flatnonzero(paths.primary)
-                        prim_points, prim_xy = points.take(prim), sample_xy[prim]
+                        prim_points, prim_xy = _PointRows(points, prim), pixels_of.of_rows(prim)
                     visibility, frame_grid_stats = self.frame_visibility(setup, prim_points, prim_xy,
                                                                          settings, cancel)
                     del prim_points, prim_xy
@@ -840,7 +887,7 @@ class Renderer:
 
         def tile_task(i):
             idx = frame.tile_points(i)
-            return _workers.TileTask(points.take(idx), sample_xy[idx], point_sample[idx])
+            return _workers.TileTask(points.take(idx), pixels_of[idx], point_sample[idx])
 
         def shade(i):
             return i, _workers.shade_tile(tile_setup, self.tracer, tile_task(i))
@@ -887,7 +934,7 @@ class Renderer:
             from .shadow_catcher import shade_free
             with timer("shading"):   # (the catchers' free pass)
                 caught = np.flatnonzero(paths.catcher)
-                free = shade_free(points.take(caught), sample_xy[caught], tile_setup, self.tracer,
+                free = shade_free(points.take(caught), pixels_of[caught], tile_setup, self.tracer,
                                   LightSets.of(scene).catcher_mask, self.threads, cancel)
                 frame.add_catcher_free(caught, free)
         time_total = time.perf_counter() - t_start + self.times.total()

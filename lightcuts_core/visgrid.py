@@ -928,6 +928,36 @@ def flat_cell_ids(position, lo, cell_size, res) -> np.ndarray:
     return np.where(inside, flat, -1)
 
 
+# Positions per batch of cell_counts and points_in_cells: their temporaries
+# (~100 B per position in flat_cell_ids) are bounded by a batch, not by the
+# frame's shading points (docs/PERFORMANCE.md, "Memory and scale").
+CELL_BATCH_POINTS = 1 << 16
+
+
+def cell_counts(position, lo, cell_size, res) -> tuple:
+    """(cells (M,) int64 sorted, counts (M,) int64): the flat ids of the
+    cells holding positions (P,3) and how many positions each holds
+    (outside the grid: not counted), in batches of CELL_BATCH_POINTS (no
+    per-position array of all P). = np.unique(ids[ids >= 0], return_counts=True)."""
+    cells, counts = np.zeros(0, np.int64), np.zeros(0, np.int64)
+    for a in range(0, len(position), CELL_BATCH_POINTS):   # (a loop per batch of positions)
+        ids = flat_cell_ids(position[a:a + CELL_BATCH_POINTS], lo, cell_size, res)
+        c, k = np.unique(ids[ids >= 0], return_counts=True)
+        cells, where = np.unique(np.concatenate([cells, c]), return_inverse=True)
+        counts = np.bincount(where, weights=np.concatenate([counts, k]), minlength=cells.size).astype(np.int64)
+    return cells, counts
+
+
+def points_in_cells(position, lo, cell_size, res, cells) -> np.ndarray:
+    """(K,) int64 sorted indices of the positions (P,3) inside ``cells``
+    (flat ids), in batches of CELL_BATCH_POINTS
+    (= np.flatnonzero(np.isin(flat_cell_ids(position, ...), cells)))."""
+    parts = [np.flatnonzero(np.isin(flat_cell_ids(position[a:a + CELL_BATCH_POINTS], lo, cell_size, res),
+                                    cells)) + a
+             for a in range(0, len(position), CELL_BATCH_POINTS)]
+    return np.concatenate(parts).astype(np.int64) if parts else np.zeros(0, np.int64)
+
+
 # Per triangle array (by identity, while it lives): its bounds and the
 # triangles' ranges of cells per grid geometry. The adaptive frame grid
 # builds a few batches of cells per render; these are the same every time.

@@ -67,7 +67,7 @@ import time
 import numpy as np
 
 from . import cache as _cache
-from .visgrid import CACHE_PREFIX, VisibilityGrid, flat_cell_ids, grid_geometry, merged
+from .visgrid import CACHE_PREFIX, VisibilityGrid, cell_counts, grid_geometry, merged, points_in_cells
 
 FRAME_FORMAT = 2            # 2: cost and saving in build rays (1: CPU seconds)
 PILOT_FRACTION = 0.01       # of the frame's shading points, in whole cells
@@ -217,14 +217,14 @@ def frame_grid(scene, forest, tracer, points, shade, cache_dir=None, cancel=None
     warnings = []
     grid, tried, pilot = _load(path, key, forest, warnings)
 
-    point_cell = flat_cell_ids(points.position, lo, cell_size, res)
-    needed, per_cell = np.unique(point_cell[point_cell >= 0], return_counts=True)
+    # (in batches of points: no per-point array of the whole frame)
+    needed, per_cell = cell_counts(points.position, lo, cell_size, res)
     missing = ~np.isin(needed, tried)
     stats = FrameGridStats(cells_needed=int(needed.size), cells_cached=int(needed.size - missing.sum()),
                            from_cache=pilot is not None)
     changed = False
     if missing.any() and pilot is None:
-        pilot, pilot_grid, pilot_cells = _pilot(scene, forest, tracer, points, point_cell, needed[missing],
+        pilot, pilot_grid, pilot_cells = _pilot(scene, forest, tracer, points, (lo, cell_size, res), needed[missing],
                                                 per_cell[missing], shade, cancel, seed)
         grid = merged(grid, pilot_grid) if pilot_grid is not None else grid
         tried = np.union1d(tried, pilot_cells)
@@ -261,17 +261,18 @@ def frame_grid(scene, forest, tracer, points, shade, cache_dir=None, cancel=None
     return grid, stats
 
 
-def _pilot(scene, forest, tracer, points, point_cell, cells, per_cell, shade, cancel, seed):
+def _pilot(scene, forest, tracer, points, geometry, cells, per_cell, shade, cancel, seed):
     """Measure what the grid saves and costs on a few random cells of
-    ``cells`` (M,) (holding per_cell (M,) shading points). Returns
+    ``cells`` (M,) (holding per_cell (M,) shading points; geometry: the grid's
+    lo, cell_size, res). Returns
     (PilotFigures, the pilot cells' grid or None, pilot cell ids)."""
     c0 = time.process_time()
     rng = np.random.default_rng([seed, 7211])
     order = rng.permutation(cells.size)
-    target = max(PILOT_MIN_POINTS, PILOT_FRACTION * point_cell.size)
+    target = max(PILOT_MIN_POINTS, PILOT_FRACTION * len(points.position))
     n = max(int(np.searchsorted(np.cumsum(per_cell[order]), target) + 1), PILOT_MIN_CELLS)
     pick = np.sort(cells[order[:min(n, PILOT_MAX_CELLS, cells.size)]])
-    index = np.flatnonzero(np.isin(point_cell, pick))
+    index = points_in_cells(points.position, *geometry, pick)
     probe = _probe_blocked(scene, forest, tracer, points, index, rng)
     if probe < PROBE_MIN_BLOCKED:
         # (nothing opaque between the pilot's points and the lights: no

@@ -1,0 +1,110 @@
+"""The whole-frame pre-passes read the frame's shading points in bounded
+batches: their own peak memory does not grow with the image
+(docs/PERFORMANCE.md, "Memory and scale"; memory.traced_peak)."""
+
+import tracemalloc
+import types
+
+import numpy as np
+import pytest
+
+from lightcuts_core import testscenes, visgrid
+from lightcuts_core.memory import traced_peak
+from lightcuts_core.render import Renderer, _PointPixels, _PointRows
+from lightcuts_core.visgrid import cell_counts, flat_cell_ids, grid_geometry, points_in_cells
+from lightcuts_core.visgrid_frame import frame_grid
+
+
+def test_cell_counts_and_points_in_cells_are_the_whole_arrays(monkeypatch):
+    """Batched (7 positions per batch) = np.unique / np.isin over all of
+    them, positions outside the grid included."""
+    monkeypatch.setattr(visgrid, "CELL_BATCH_POINTS", 7)
+    scene = testscenes.partition_room(50, 8, 6)
+    lo, cs, res = grid_geometry(scene)
+    rng = np.random.default_rng(3)
+    pos = np.float32(rng.uniform(-1, 9, (1000, 3)))   # (some outside the room's grid)
+    ids = flat_cell_ids(pos, lo, cs, res)
+    cells, counts = cell_counts(pos, lo, cs, res)
+    want_cells, want_counts = np.unique(ids[ids >= 0], return_counts=True)
+    assert (ids < 0).any() and np.array_equal(cells, want_cells) and np.array_equal(counts, want_counts)
+    pick = want_cells[::3]
+    assert np.array_equal(points_in_cells(pos, lo, cs, res, pick), np.flatnonzero(np.isin(ids, pick)))
+    assert cell_counts(pos[:0], lo, cs, res)[0].size == 0 and points_in_cells(pos[:0], lo, cs, res, pick).size == 0
+
+
+def _grid_prepass_peak(renderer, scene, n_far, cache_dir):
+    """frame_grid's own peak (bytes) over 300 shading points on the floor
+    (a few cells) plus n_far points outside the grid (the frame's points it
+    must read but that fall in no cell), and its stats."""
+    rng = np.random.default_rng(0)
+    near = np.c_[rng.uniform(1.0, 1.3, (300, 2)), np.full(300, 0.01)]
+    far = np.tile([1.0e4, 1.0e4, 1.0e4], (n_far, 1))
+    points = types.SimpleNamespace(position=np.float32(np.r_[near, far]),
+                                   geo_normal=np.tile(np.float32([0, 0, 1]), (300 + n_far, 1)))
+
+    def shade(index, grid, tracer):   # (no shadow ray blocked: the pilot stops before building)
+        return types.SimpleNamespace(cut_size=np.ones(index.size))
+
+    tracemalloc.start()
+    try:
+        with traced_peak() as peak:
+            grid, stats = frame_grid(scene, renderer.forest, renderer.tracer, points, shade,
+                                     cache_dir=str(cache_dir))
+    finally:
+        tracemalloc.stop()
+    return peak.bytes, stats
+
+
+def test_the_grid_prepass_peak_does_not_grow_with_the_frame(tmp_path, monkeypatch):
+    """16x the frame's points (8,492 -> 131,372), the same cells: the
+    grid's pre-pass peaks within 25% + 256 KiB of the small frame's (before
+    the batches: ~100 B per point in flat_cell_ids, ~13 MB against ~1 MB)."""
+    monkeypatch.setattr(visgrid, "CELL_BATCH_POINTS", 2048)
+    scene = testscenes.partition_room(300, 16, 12)
+    renderer = Renderer(scene, threads=1)
+    try:
+        small, s_stats = _grid_prepass_peak(renderer, scene, 8192, tmp_path / "small")
+        large, l_stats = _grid_prepass_peak(renderer, scene, 16 * 8192, tmp_path / "large")
+    finally:
+        renderer.close()
+    assert s_stats.cells_needed == l_stats.cells_needed > 0
+    assert l_stats.pilot is not None and l_stats.pilot.points == s_stats.pilot.points == 300
+    assert large <= 1.25 * small + (256 << 10), (small, large)
+
+
+def test_pixels_and_rows_of_the_frame_as_the_arrays_they_replace():
+    """_PointPixels[index] = the (P,2) pixel array the render built before
+    ((-1, -1) off the camera hits), of rows too; _PointRows = points.take(rows)."""
+    scene = testscenes.room_with_point_lights(20, 6, 4)
+    rng = np.random.default_rng(1)
+    xs, ys, spp = rng.integers(0, 6, 24), rng.integers(0, 4, 24), 2
+    point_sample = np.sort(rng.integers(0, xs.size * spp, 100))
+    primary = rng.random(100) < 0.6
+    old = np.stack([np.repeat(xs, spp)[point_sample], np.repeat(ys, spp)[point_sample]], axis=1)
+    old[~primary] = -1
+    pixels = _PointPixels(xs, ys, spp, point_sample, primary)
+    index = np.array([0, 5, 99, 5, 42])
+    assert np.array_equal(pixels[index], old[index]) and np.array_equal(pixels[np.arange(100)], old)
+    rows = np.flatnonzero(primary)
+    assert np.array_equal(pixels.of_rows(rows)[np.arange(rows.size)], old[rows])
+    points = _frame_points(scene)
+    rows = np.arange(0, len(points.position), 3)
+    sub = _PointRows(points, rows)
+    assert np.array_equal(sub.position, points.position[rows]) and np.array_equal(sub.geo_normal,
+                                                                               points.geo_normal[rows])
+    taken, want = sub.take(np.array([1, 0, 2])), points.take(rows[[1, 0, 2]])
+    assert np.array_equal(taken.position, want.position) and np.array_equal(taken.diffuse, want.diffuse)
+
+
+def _frame_points(scene):
+    renderer = Renderer(scene, threads=1)
+    try:
+        from lightcuts_core.render import RenderSettings
+        settings, _ = RenderSettings(threads=1, processes=False).resolve()
+        return renderer._camera_paths(scene, settings, None)[4].points
+    finally:
+        renderer.close()
+
+
+if __name__ == "__main__":
+    pytest.main([__file__, "-q"])
