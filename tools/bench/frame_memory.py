@@ -5,6 +5,7 @@ phase's peak, by site (file:line), so that the image-sized ones show.
 
     .venv/bin/python -m tools.bench.frame_memory [--scene conference|PATH.npz] [--size 640x480]
         [--indirect] [--error-floor 0.03] [--threads 2] [--in-threads] [--min-mib 1] [--cache-dir DIR]
+        [--max-cut M] [--camera-batch SAMPLES]
 
 --scene conference: the LBL conference room (tools/bench/objscene.py, 4,000
 lights); a .npz path: a saved scene (e.g. /tmp/lc-city/city.npz made by
@@ -102,9 +103,12 @@ def main(argv=None):
     ap.add_argument("--max-cut", type=int, default=None)
     ap.add_argument("--min-mib", type=float, default=1.0)
     ap.add_argument("--cache-dir", default=None, help="the grid's cache folder (default: a new empty one)")
+    ap.add_argument("--camera-batch", type=int, default=None, help="render.CAMERA_BATCH_SAMPLES (default: as is)")
     args = ap.parse_args(argv)
 
-    from lightcuts_core import memory, workers
+    from lightcuts_core import memory, render as render_module, workers
+    if args.camera_batch:
+        render_module.CAMERA_BATCH_SAMPLES = args.camera_batch
     from lightcuts_core.render import Renderer, RenderSettings
     scene = load(args)
     extra = {} if args.max_cut is None else dict(max_cut=args.max_cut)
@@ -148,6 +152,10 @@ def main(argv=None):
           f"points ({s.secondary_points:,} secondary), {s.lights:,} lights, cut mean {s.cut_mean:.1f}, "
           f"{s.workers}; set-up {t_setup:.1f} s, render {t_render:.1f} s; traced before render() "
           f"{base / MiB:.1f} MiB")
+    t = s.times
+    print(f"camera batches of {render_module.CAMERA_BATCH_SAMPLES:,} samples; phases: camera rays "
+          f"{t.camera_rays:.1f} s, grid pre-pass {t.preprocess:.1f} s, error floor "
+          f"{t.error_floor:.1f} s, time_total {s.time_total:.1f} s")
     print(f"render() peak over its start {whole.bytes / MiB:,.1f} MiB "
           f"({whole.bytes / max(s.pixels, 1):.0f} B per pixel)")
     for phase, _ in PHASES:
