@@ -130,8 +130,8 @@ def preview_settings(props):
 
 def make_settings(props):
     """scene.lightcuts -> lightcuts_core.render.RenderSettings; the specular
-    paths' bounce limits from the scene's Light Paths settings
-    (scene.cycles, Cycles' defaults without it)."""
+    paths' bounce limits and Filter Glossy from the scene's Light Paths
+    settings (scene.cycles, Cycles' defaults without it)."""
     from lightcuts_core.render import RenderSettings
     cycles = getattr(getattr(props, "id_data", None), "cycles", None)
     limits = {}
@@ -140,6 +140,8 @@ def make_settings(props):
                       ("transparent_bounces", "transparent_max_bounces")):
         if cycles is not None and hasattr(cycles, name):
             limits[key] = max(int(getattr(cycles, name)), 0)
+    if cycles is not None and hasattr(cycles, "blur_glossy"):   # Light Paths > Caustics > Filter Glossy
+        limits["blur_glossy"] = max(float(cycles.blur_glossy), 0.0)
     return RenderSettings(**limits,
         error=float(props.error), max_cut=int(props.max_cut), spp=int(props.spp),
         lens_samples=int(getattr(props, "lens_samples", 16)),

@@ -302,3 +302,80 @@ def reflection_weight(a2, cos_o, cos_i, f):
     lam_i = lambda_ggx(a2, np.where(ok, cos_i, 1.0).astype(np.float64))
     g = np.where(ok, (1 + lam_o) / (1 + lam_o + lam_i), 0.0)
     return np.asarray(f, np.float64) * g[:, None]
+
+
+# ---------------------------------------------------------------------------
+# Filter Glossy (Cycles' Light Paths > Caustics > Filter Glossy, blur_glossy)
+# ---------------------------------------------------------------------------
+# Cycles 5.0.1's rule (scene/integrator.cpp, kernel/integrator/path_state.h,
+# shade_surface.h, surface_shader.h surface_shader_prepare_closures,
+# closure/bsdf.h bsdf_blur -> bsdf_microfacet_blur):
+#   filter_glossy = 1 / blur_glossy            (FLT_MAX when blur_glossy = 0: off)
+#   min_ray_pdf   = FLT_MAX at the camera; after every scattering that is not
+#                   transparent, min_ray_pdf = min(min_ray_pdf, pdf), pdf the
+#                   MIS mixture pdf of all the point's closures in the sampled
+#                   direction (singular closures: 1e6, so mirror and sharp-glass
+#                   bounces leave it as it is)
+#   at the next surface, before its lights or its bounce:
+#     blur_pdf = filter_glossy * min_ray_pdf
+#     if blur_pdf < 1: blur_roughness = 0.5 sqrt(1 - blur_pdf) and every
+#       microfacet closure (GGX reflection, glass, the Principled layers,
+#       singular ones too) gets alpha = max(alpha, blur_roughness); its
+#       weights (multiscatter energy, layer albedos) are kept as set up
+#       (Cycles: "TODO: Recompute energy preservation after blur?"). Diffuse
+#       closures are untouched.
+def filter_glossy(blur_glossy: float) -> float:
+    """Cycles' kernel filter_glossy of the Blender setting blur_glossy (>= 0):
+    1 / blur_glossy, inf when 0 (no blur)."""
+    b = float(blur_glossy)
+    return math.inf if b == 0.0 else 1.0 / b
+
+
+def blur_alpha(filter_value: float, min_ray_pdf: np.ndarray) -> np.ndarray:
+    """(R,) float64 the alpha floor of the lobes a ray's hit gets (0: no
+    blur): with blur_pdf = filter_glossy * min_ray_pdf,
+    0.5 sqrt(1 - blur_pdf) where blur_pdf < 1 (the rule above)."""
+    m = np.asarray(min_ray_pdf, np.float64)
+    if not math.isfinite(filter_value):
+        return np.zeros(m.shape)
+    with np.errstate(invalid="ignore", over="ignore"):
+        blur_pdf = np.where(np.isfinite(m), filter_value * m, np.inf)
+    return np.where(blur_pdf < 1.0, 0.5 * np.sqrt(np.clip(1.0 - blur_pdf, 0.0, 1.0)), 0.0)
+
+
+def blur_lobes(ggx: np.ndarray | None, exponent: np.ndarray, alpha_floor: np.ndarray | None):
+    """(ggx, exponent) of P points' glossy lobes blurred to the alpha floor
+    (P,) (blur_alpha; None or 0: unchanged): a GGX row (a2 > 0, ggx (P,14))
+    gets a2 = max(alpha, floor)^2 (its Fresnel coefficients kept, as Cycles
+    keeps the closure's weights); a Phong lobe (exponent > 0, the GGX lobe of
+    alpha with n = 2 / alpha^2 - 2, ARCHITECTURE.md) gets
+    n = min(n, 2 / floor^2 - 2). Copies; the inputs are not modified."""
+    if alpha_floor is None:
+        return ggx, exponent
+    floor = np.asarray(alpha_floor, np.float64)
+    rows = floor > 0
+    if not rows.any():
+        return ggx, exponent
+    if ggx is not None:
+        lobe = rows & (ggx[:, 0] > 0)
+        if lobe.any():
+            ggx = ggx.copy()
+            ggx[lobe, 0] = np.maximum(ggx[lobe, 0].astype(np.float64), floor[lobe] ** 2).astype(np.float32)
+    phong = rows & (exponent > 0)
+    if phong.any():
+        exponent = np.array(exponent, np.float32, copy=True)
+        cap = 2.0 / np.maximum(floor[phong], 1e-6) ** 2 - 2.0
+        exponent[phong] = np.minimum(exponent[phong], np.maximum(cap, 0.0)).astype(np.float32)
+    return ggx, exponent
+
+
+def reflection_pdf(a2, cos_o, cos_h):
+    """(R,) float64 the solid-angle pdf of a reflection direction sampled by
+    sample_vndf (Cycles' microfacet pdf of the direction):
+    pdf = G1(wo) D(h) / (4 n.wo), G1 = 1 / (1 + Lambda(wo)),
+    D(h) = a2 / (pi (1 + (a2 - 1) cos_h^2)^2) for cos_h = n.h > 0, else 0."""
+    a2 = np.asarray(a2, np.float64)
+    ch = np.asarray(cos_h, np.float64)
+    d = np.where(ch > 0, a2 / (math.pi * (1.0 + (a2 - 1.0) * ch * ch) ** 2), 0.0)
+    co = np.maximum(np.asarray(cos_o, np.float64), 1e-7)
+    return d / (4.0 * co * (1.0 + lambda_ggx(a2, co)))

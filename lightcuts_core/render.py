@@ -439,10 +439,12 @@ def pixel_footprint(scene: Scene, t: np.ndarray, direction: np.ndarray, geo_norm
     return (width / np.sqrt(np.maximum(cos, 0.05))).astype(np.float32)
 
 
-def surface_points(scene: Scene, tri_normal_geo: np.ndarray, origin, direction, hits) -> tuple:
+def surface_points(scene: Scene, tri_normal_geo: np.ndarray, origin, direction, hits,
+                   alpha_floor: np.ndarray | None = None) -> tuple:
     """ShadingPoints for the rays that hit, their materials evaluated at the
-    hits (surface.evaluate_surface). Returns (hit index (P,), points,
-    SurfaceSample of the hits)."""
+    hits (surface.evaluate_surface). alpha_floor (R,) or None: the rays'
+    glossy-lobe alpha floor (Filter Glossy, specular.py). Returns (hit index
+    (P,), points, SurfaceSample of the hits)."""
     hit = np.flatnonzero(hits.tri >= 0)
     tri = hits.tri[hit]
     d = direction[hit]
@@ -455,7 +457,8 @@ def surface_points(scene: Scene, tri_normal_geo: np.ndarray, origin, direction, 
     surface = evaluate_surface(scene, SurfaceHit(
         tri=tri, u=hits.u[hit], v=hits.v[hit], position=np.ascontiguousarray(position, np.float32),
         direction=np.ascontiguousarray(d, np.float32), normal=np.ascontiguousarray(shading_n, np.float32),
-        geo_normal=geo_n, footprint=pixel_footprint(scene, hits.t[hit], d, geo_n)))
+        geo_normal=geo_n, footprint=pixel_footprint(scene, hits.t[hit], d, geo_n),
+        alpha_floor=None if alpha_floor is None else np.asarray(alpha_floor)[hit]))
     smooth_n = shading_n
     mapped = surface.normal is not smooth_n and bool(np.any(surface.normal != smooth_n))
     shading_n = surface.normal

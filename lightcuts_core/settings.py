@@ -146,12 +146,17 @@ class RenderSettings:
     # 4 against 14.48%^2 x 38.9 s at 8 (x0.80), as at 80x60 (x0.79): 4 gives
     # more image per second, 8 less noise.
     glossy_samples: int = _setting(4, 0, 1024)
+    # Cycles' Filter Glossy (Light Paths > Caustics, blur_glossy; 0: off):
+    # the glossy lobes the glossy bounce's rays hit are blurred as Cycles
+    # blurs them (specular.py, microfacet.py "Filter Glossy").
+    blur_glossy: float = _setting(1.0, 0.0)
 
     def path_limits(self):
         """specular.PathLimits of these settings."""
         from .specular import PathLimits
         return PathLimits(self.max_bounces, self.glossy_bounces, self.transmission_bounces,
-                          self.transparent_bounces, glossy_samples=self.glossy_samples, seed=self.seed)
+                          self.transparent_bounces, glossy_samples=self.glossy_samples, seed=self.seed,
+                          blur_glossy=self.blur_glossy)
 
     @classmethod
     def default(cls, name: str):

@@ -46,6 +46,18 @@ throughput beta, with the surface's coverage ``alpha``, into
   glass bounce after it gathers again (lights seen through mirrors are no
   light's shading).
 
+Filter Glossy (PathLimits.blur_glossy, Cycles' Light Paths > Caustics >
+Filter Glossy; the rule in microfacet.py): every ray carries Cycles'
+min_ray_pdf (inf at the camera; a glossy ray lowers it to its direction's
+mixture pdf, _glossy_rays; mirror, glass and straight rays keep it), and
+where a ray hits, the surface's glossy lobes are blurred to the alpha floor
+0.5 sqrt(1 - min_ray_pdf / blur_glossy) where that root is real, before
+near-specular lobes become mirrors (surface.SurfaceHit.alpha_floor): a
+sharp metal seen in a rough glossy floor is a GGX lobe lit by the lights
+there, as Cycles shades it. Lightcuts and the exact reference shade the
+same blurred points. Glass (the dielectric) is not blurred (the engine has
+no rough transmission).
+
 The continued rays are traced together in the next round of the wavefront,
 and so on until no ray is left. Bounce limits as Cycles counts them
 (kernel/integrator/path_state.h): a mirror, dielectric or glossy-sampled
@@ -120,6 +132,10 @@ class PathLimits:
     # lobe is lit by the lights alone); seed: their random numbers.
     glossy_samples: int = 0
     seed: int = 0
+    # Cycles' Filter Glossy (Light Paths > Caustics, scene.cycles.blur_glossy,
+    # default 1; 0: off): the glossy lobes a glossy ray hits are blurred
+    # (microfacet.py, "Filter Glossy"; the module docstring).
+    blur_glossy: float = 1.0
 
     def validate(self) -> "PathLimits":
         for name in ("max_bounces", "glossy", "transmission", "transparent"):
@@ -127,6 +143,9 @@ class PathLimits:
                 raise ValueError(f"{name} bounces must be >= 0, got {getattr(self, name)}")
         if int(self.glossy_samples) < 0:
             raise ValueError(f"glossy samples must be >= 0, got {self.glossy_samples}")
+        b = float(self.blur_glossy)
+        if not (b >= 0 and np.isfinite(b)):
+            raise ValueError(f"blur_glossy (Filter Glossy) must be a finite number >= 0, got {self.blur_glossy}")
         return self
 
 
@@ -336,6 +355,11 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
     kind = np.full(n_rays, AREA_CAMERA, np.int32)   # which rays see which area lights
     sees = np.ones(n_rays, bool)         # gathers what is represented as lights (not a glossy ray)
     split = np.zeros(n_rays, bool)       # the path took its N glossy rays already
+    # Cycles' min_ray_pdf of each ray's path (Filter Glossy: microfacet.py):
+    # inf at the camera, the least pdf of its glossy rays since
+    min_pdf = np.full(n_rays, np.inf)
+    from .microfacet import blur_alpha, filter_glossy
+    filter_value = filter_glossy(limits.blur_glossy)
     glossy_gather = _glossy_gather(scene)
     # each ray's path id (hashes of the seed, the sample's key and the
     # branches taken): the glossy rays' random numbers, whatever the order
@@ -416,7 +440,13 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
             np.add.at(emission, sample[m], beta[m] * sun_radiance(scene, dirn[m], seen_kind[m], left))   # suns' disks
             s = m[straight[m]]
             np.add.at(escaped, sample[s], beta[s].mean(1))
-        hit, points, surf = surface_points(scene, tri_normal_geo, org, dirn, hits)
+        # Filter Glossy: the hits' lobes get the alpha floor of their path
+        # (0.5 sqrt(1 - filter_glossy min_ray_pdf) where that is < 1)
+        floor = blur_alpha(filter_value, min_pdf)
+        if floor.any():
+            hit, points, surf = surface_points(scene, tri_normal_geo, org, dirn, hits, alpha_floor=floor)
+        else:
+            hit, points, surf = surface_points(scene, tri_normal_geo, org, dirn, hits)
         if camera:
             first = (sample[hit], hits.tri[hit], points)
         if hit.size == 0:
@@ -460,10 +490,11 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
         entering = (tri_normal_geo[hits.tri[hit]] * dirn[hit]).sum(1) < 0
         nxt = _continue(hit, entering, points, surf, coverage, hb, dirn, limits, offset,
                         glossy, transmission, transparent, bounces, shade, straight,
-                        (sees, split, glossy_gather.any, path))
+                        (sees, split, glossy_gather.any, path, min_pdf))
         if nxt is None:
             break
-        rows, new_beta, new_org, new_dir, counters, new_shade, new_straight, new_kind, new_sees, new_split, new_path = nxt
+        (rows, new_beta, new_org, new_dir, counters, new_shade, new_straight, new_kind, new_sees, new_split,
+         new_path, new_pdf) = nxt
         keep = luminance(new_beta) > MIN_THROUGHPUT
         sample = hs[rows][keep]
         beta = new_beta[keep]
@@ -472,6 +503,7 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
         glossy, transmission, transparent, bounces = (c[keep] for c in counters)
         shade, straight = new_shade[keep], new_straight[keep]
         sees, split, path = new_sees[keep], new_split[keep], new_path[keep]
+        min_pdf = new_pdf[keep]
         kind = np.where(new_kind[keep] == 0, kind[hit][rows][keep], new_kind[keep]).astype(np.int32)
         if receiver is not None:   # (straight rays through alpha keep theirs)
             left = np.asarray(scene.tri_object, np.int64)[hits.tri[hit][rows][keep]]
@@ -527,18 +559,22 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
     rays. entering (H,) bool: the ray hit the triangle's front face (its
     geometric normal against the ray). gloss: (sees, split (R,) bool of the
     wavefront's rays, whether glossy rays beyond the limits gather anything,
-    the random generator). Returns None when there are none."""
+    their path ids, their min_ray_pdf (R,)). Returns None when there are none.
+    A continued ray's min_ray_pdf is its parent's, a glossy ray's the least
+    of it and its direction's pdf (mirror, glass and straight rays: Cycles'
+    singular pdf 1e6 or a transparent bounce leaves it)."""
     d = direction[hit].astype(np.float64)
     n = points.normal.astype(np.float64)          # faced to the incoming side
     ng = points.geo_normal.astype(np.float64)     # faced to the incoming side
     x = points.position.astype(np.float64)
     g, tr, tp, b = glossy[hit], transmission[hit], transparent[hit], bounces[hit]
     alive = shade[hit]   # rays beyond a limit gather emission only (they stopped here)
-    sees, split, glossy_gathers, path = gloss
-    sees, split, path = sees[hit], split[hit], path[hit]
-    out = []   # (rows, beta, origin, direction, (g, tr, tp, b), shade, straight, kind, sees, split, path)
+    sees, split, glossy_gathers, path, min_pdf = gloss
+    sees, split, path, min_pdf = sees[hit], split[hit], path[hit], min_pdf[hit]
+    out = []   # (rows, beta, origin, direction, (g, tr, tp, b), shade, straight, kind, sees, split, path, pdf)
 
-    def add(rows, w, dd, counters, within, is_straight, ray_kind, tag, ray_sees=True, ray_split=None):
+    def add(rows, w, dd, counters, within, is_straight, ray_kind, tag, ray_sees=True, ray_split=None,
+            ray_pdf=None):
         # The ray starts on its own line, just off the surface: at offset /
         # |cos| along its direction (at least offset off the plane up to
         # ~87 degrees from the normal), so its hits are those of the exact
@@ -549,7 +585,7 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
             child = _mix(path[rows], tag)
             out.append((rows, w, o, dd, counters, within, is_straight, ray_kind,
                         np.broadcast_to(ray_sees, rows.shape), split[rows] if ray_split is None else ray_split,
-                        child))
+                        child, min_pdf[rows] if ray_pdf is None else np.minimum(min_pdf[rows], ray_pdf)))
 
     # Mirror reflection.
     mw = coverage * surf.mirror
@@ -597,10 +633,11 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
         within = alive & (g + 1 <= limits.glossy) & (b + 1 <= limits.max_bounces)
         rows = np.flatnonzero(lobe & (alive if glossy_gathers else within) & (coverage.max(1) > 0))
         if rows.size:
-            r, j, w, dd = _glossy_rays(rows, split, path, d, n, ng, points.ggx, coverage,
-                                       int(limits.glossy_samples))
+            r, j, w, dd, pdf = _glossy_rays(rows, split, path, d, n, ng, points.ggx, coverage,
+                                            int(limits.glossy_samples), _other_closures(points, surf))
             add(r, w, dd, (g[r] + 1, tr[r], tp[r], b[r] + 1), within[r], False, AREA_GLOSSY,
-                _PATH_GLOSSY + j.astype(np.uint64), ray_sees=False, ray_split=np.ones(r.size, bool))
+                _PATH_GLOSSY + j.astype(np.uint64), ray_sees=False, ray_split=np.ones(r.size, bool),
+                ray_pdf=pdf)
 
     # Straight on through the uncovered part (1 - alpha).
     pw = beta * (1.0 - surf.alpha.astype(np.float64))[:, None]
@@ -623,9 +660,23 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
     ray_sees = np.concatenate([o[8] for o in out])
     ray_split = np.concatenate([o[9] for o in out])
     ray_path = np.concatenate([o[10] for o in out])
+    ray_pdf = np.concatenate([o[11] for o in out])
     # A ray beyond its limits gathers emission and background only, and ends
     # at its next surface (through transparent ones, up to their limit).
-    return rows, w, org, dirs, counters, within, is_straight, ray_kind, ray_sees, ray_split, ray_path
+    return rows, w, org, dirs, counters, within, is_straight, ray_kind, ray_sees, ray_split, ray_path, ray_pdf
+
+
+def _other_closures(points: ShadingPoints, surf: SurfaceSample) -> tuple:
+    """(diffuse (H,), rest (H,), alpha (H,)) float64: the sample weights of the
+    hits' closures beside their GGX lobe, as Cycles' mixture pdf weighs them
+    (each closure's mean weight, Cycles' sample_weight = average(weight)):
+    the diffuse lobe mean(rho_d), the singular ones mean(mirror) +
+    mean(transmission) (a pdf of 0 off their delta), and the coverage alpha
+    (the terms are per covered part; the Transparent closure's weight is
+    1 - alpha)."""
+    return (points.diffuse.astype(np.float64).mean(1),
+            surf.mirror.astype(np.float64).mean(1) + surf.transmission.astype(np.float64).mean(1),
+            surf.alpha.astype(np.float64))
 
 
 @dataclasses.dataclass
@@ -689,20 +740,30 @@ def _stratified(parents: np.ndarray, k: int) -> tuple:
     return u1.reshape(-1), u2.reshape(-1), ids.reshape(-1)
 
 
-def _glossy_rays(rows, split, path, d, n, ng, ggx, coverage, n_samples):
+def _glossy_rays(rows, split, path, d, n, ng, ggx, coverage, n_samples, others=None):
     """Glossy rays of the hits ``rows`` (their GGX lobes): N = n_samples
     each where the path has not split yet (split (H,) bool), else one.
     d, n, ng (H,3) float64 the incoming directions, faced shading and
     geometric normals; ggx (H,14) the lobes (shading.ShadingPoints.ggx);
     coverage (H,3) beta alpha; path (H,) uint64 the path ids (the random
-    numbers). Returns (rows (R,) of the rays' hits, j (R,) each ray's index
-    among its point's, their weights (R,3) coverage F G2 / G1(wo) / N, directions (R,3)); rays whose
+    numbers); others: _other_closures of the hits (None: the GGX lobe alone).
+    Returns (rows (R,) of the rays' hits, j (R,) each ray's index
+    among its point's, their weights (R,3) coverage F G2 / G1(wo) / N, directions (R,3),
+    pdf (R,) Cycles' mixture pdf of each direction (Filter Glossy's
+    min_ray_pdf)); rays whose
     direction is below the shading or the geometric normal are dropped, the
     single rays of later bounces go through the Russian roulette
-    (GLOSSY_ROULETTE)."""
-    from .microfacet import fresnel, reflection_weight, sample_vndf
+    (GLOSSY_ROULETTE).
+
+    The mixture pdf (Cycles' MIS over a point's closures, the sum of their
+    pdfs weighted by their sample weights over the sum of those weights):
+        pdf = alpha (s_g pdf_g + s_d cos_i / pi) / (alpha (s_g + s_d + s_s) + 1 - alpha)
+    pdf_g the GGX lobe's (microfacet.reflection_pdf), s_g = mean F(n.wo) its
+    sample weight (Cycles' albedo estimate of the lobe), s_d, s_s the diffuse
+    and singular closures' (_other_closures)."""
+    from .microfacet import fresnel, reflection_pdf, reflection_weight, sample_vndf
     from .shading import GGX_MIN_COS_O, orthonormal_basis
-    out_rows, out_j, out_w, out_d = [], [], [], []
+    out_rows, out_j, out_w, out_d, out_pdf = [], [], [], [], []
     for later in (False, True):   # a path's first glossy bounce (N rays), the later ones (one)
         base = rows[split[rows] == later]
         k = 1 if later else n_samples
@@ -726,6 +787,13 @@ def _glossy_rays(rows, split, path, d, n, ng, ggx, coverage, n_samples):
         f = fresnel(np.clip(c, 0, 1).astype(np.float32), lobe[:, 1].astype(np.float32),
                     *(lobe[:, j:j + 3].astype(np.float32) for j in (2, 5, 8, 11)))
         w = reflection_weight(a2, cos_o, cos_i, f)
+        pdf = reflection_pdf(a2, cos_o, h[:, 2])                   # the lobe's
+        if others is not None:
+            s_d, s_s, cover = (o[r] for o in others)
+            s_g = fresnel(np.clip(cos_o, 0, 1).astype(np.float32), lobe[:, 1].astype(np.float32),
+                          *(lobe[:, j:j + 3].astype(np.float32) for j in (2, 5, 8, 11))).astype(np.float64).mean(1)
+            total = cover * (s_g + s_d + s_s) + (1 - cover)
+            pdf = cover * (s_g * pdf + s_d * np.maximum(cos_i, 0) / np.pi) / np.maximum(total, 1e-30)
         ok = (cos_o >= GGX_MIN_COS_O) & (cos_i > 0) & ((wi * ng[r]).sum(1) > 0) & (w.max(1) > 0)
         if later:   # (Russian roulette, GLOSSY_ROULETTE)
             p = np.minimum(1.0, w.max(1) / GLOSSY_ROULETTE)
@@ -736,4 +804,6 @@ def _glossy_rays(rows, split, path, d, n, ng, ggx, coverage, n_samples):
         out_j.append(j[ok])
         out_w.append(w[ok])
         out_d.append(wi[ok] / np.linalg.norm(wi[ok], axis=1, keepdims=True))
-    return np.concatenate(out_rows), np.concatenate(out_j), np.concatenate(out_w), np.concatenate(out_d)
+        out_pdf.append(pdf[ok])
+    return (np.concatenate(out_rows), np.concatenate(out_j), np.concatenate(out_w), np.concatenate(out_d),
+            np.concatenate(out_pdf))

@@ -87,6 +87,9 @@ class SurfaceHit:
     normal: np.ndarray
     geo_normal: np.ndarray
     footprint: np.ndarray | None = None  # (P,) ray width at the hit (metres), for texture filtering
+    # (P,) float64 or None: the alpha floor of the glossy lobes at the hits
+    # (Filter Glossy: microfacet.blur_alpha of the ray's path; 0 or None: none)
+    alpha_floor: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.tri.shape[0])
@@ -162,6 +165,16 @@ def near_specular_to_mirror(sample: SurfaceSample, min_exponent: float = MIRROR_
     return sample
 
 
+def _blurred(sample: SurfaceSample, hit: SurfaceHit) -> SurfaceSample:
+    """sample with its glossy lobes blurred to hit.alpha_floor (Filter
+    Glossy, microfacet.blur_lobes), before near-specular lobes become mirrors
+    (Cycles blurs its singular closures too)."""
+    if hit.alpha_floor is not None:
+        from .microfacet import blur_lobes
+        sample.ggx, sample.exponent = blur_lobes(sample.ggx, sample.exponent, hit.alpha_floor)
+    return sample
+
+
 def evaluate_surface(scene, hit: SurfaceHit) -> SurfaceSample:
     """The SurfaceSample of ``scene``'s materials at ``hit``."""
     mat = scene.tri_material[hit.tri]
@@ -179,11 +192,11 @@ def evaluate_surface(scene, hit: SurfaceHit) -> SurfaceSample:
     )
     programs = _programs(scene)
     if not programs or len(hit) == 0:
-        return near_specular_to_mirror(sample, direction=hit.direction)
+        return near_specular_to_mirror(_blurred(sample, hit), direction=hit.direction)
     has_program = np.array([p is not None for p in programs], bool)
     rows_all = np.flatnonzero(has_program[mat])
     if rows_all.size == 0:
-        return near_specular_to_mirror(sample, direction=hit.direction)
+        return near_specular_to_mirror(_blurred(sample, hit), direction=hit.direction)
     sample.normal = np.array(hit.normal, np.float32, copy=True)
     # group the programmed points by material (materials of one batch,
     # _batches, count as one): one argsort, one split
@@ -205,7 +218,7 @@ def evaluate_surface(scene, hit: SurfaceHit) -> SurfaceSample:
             if sample.ggx is None:
                 sample.ggx = np.zeros((len(hit), 14), np.float32)
             sample.ggx[rows] = terms.ggx
-    return near_specular_to_mirror(sample, direction=hit.direction)
+    return near_specular_to_mirror(_blurred(sample, hit), direction=hit.direction)
 
 
 # Closure operations whose every argument goes through shader_nodes._f /

@@ -285,12 +285,14 @@ def build_scene(kind: str):
 
 def set_bounces(scene):
     """The Light Paths limits both renderers use (scene.cycles): BOUNCES,
-    no diffuse or volume bounces."""
+    no diffuse or volume bounces, no Filter Glossy (the references'; the
+    engine honours it, tests/addon/test_filter_glossy_cycles.py)."""
     c = scene.cycles
     for key, value in BOUNCES.items():
         setattr(c, key, value)
     c.diffuse_bounces = 0
     c.volume_bounces = 0
+    c.blur_glossy = 0.0
     return scene
 
 
