@@ -1,0 +1,120 @@
+"""Render Properties > Light Paths > Caustics: which settings the engine
+honours and the warnings for those it cannot.
+
+Cycles 5.0.1 (kernel/svm/closure.h, kernel/osl/closures_setup.h): with
+Reflective Caustics off, a glossy closure (GGX reflection, the Principled
+BSDF's specular, metallic and coat layers, glass's reflection) is not set
+up at a surface reached by a ray scattered from a diffuse closure
+(path_flag & PATH_RAY_DIFFUSE); with Refractive Caustics off, likewise a
+refraction (glass, Principled transmission). Caustics are therefore light
+that went, from the camera, through a diffuse bounce and then a glossy or
+a transmission one: light reflected or refracted onto diffuse surfaces.
+
+The engine's paths: camera rays continue through mirrors, glass, alpha and
+glossy bounces only (lightcuts_core/specular.py), and the diffuse bounces
+are the VPLs' (Indirect Light on; lightcuts_core/instant_radiosity.py),
+whose particles leave every surface diffusely and deposit its diffuse
+reflection only; shadow rays stop at glass (lightcuts_core/shadow.py). No
+path of the engine has a glossy or transmission scattering after a diffuse
+one: it renders as Cycles does with both Caustics settings off. So:
+
+- Indirect Light off: no diffuse bounce, nothing a caustic setting changes
+  (no warning);
+- Indirect Light on: Reflective Caustics on (Cycles' default) changes
+  Cycles' image where a material has a glossy lobe that reflects a fair
+  share of the light (its rho_s, the lobe's Fresnel bound, at least
+  CAUSTIC_MIN_REFLECTANCE in some channel: metals, Glossy BSDFs, glass's
+  reflection; not the Principled BSDF's dielectric layer, F0 = 4% at its
+  defaults, whose caustic is a few percent of the light it receives: every
+  default material would be named), Refractive Caustics on where one
+  transmits (light through glass): one warning each, naming the setting and
+  the materials; off: as rendered (no warning).
+
+Filter Glossy (blur_glossy) is honoured (engine.make_settings passes it to
+lightcuts_core.specular.PathLimits): the glossy lobes a glossy-bounce ray
+reaches are blurred as Cycles blurs them, mirrors included. Glass is not
+(the engine has no rough transmission): with Filter Glossy > 0 and the
+glossy bounce on (Glossy Samples > 0, Light Paths Glossy and Max > 0), a
+scene with a rough glossy lobe and a transmitting material is warned, as
+its glass seen in the rough reflections stays sharp where Cycles blurs it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from lightcuts_core.shader_nodes import MAX_EXPONENT
+
+# materials named in a warning (then "and N more")
+SHOWN = 3
+# the least glossy reflectance (rho_s, some channel) of a material named for
+# Reflective Caustics (module docstring)
+CAUSTIC_MIN_REFLECTANCE = 0.1
+
+
+def _named(names: list) -> str:
+    shown = ", ".join(f"'{n}'" for n in names[:SHOWN])
+    return shown + (f" and {len(names) - SHOWN} more" if len(names) > SHOWN else "")
+
+
+# A material's glossy lobe is rough (glossy rays leave it) when its Phong
+# exponent (Scene.mat_exponent, n = 2 / roughness^4 - 2) is below both the
+# mirror threshold's (lightcuts_core.surface.MIRROR_ROUGHNESS) and the
+# exponent the export caps smooth lobes at (1e4: roughness <= 0.119 is not
+# told apart from a mirror there).
+EXPONENT_CAP = MAX_EXPONENT
+
+
+def _rough_exponent() -> float:
+    from lightcuts_core.surface import MIRROR_ROUGHNESS
+    return min(2.0 / MIRROR_ROUGHNESS ** 4 - 2.0, 0.999 * EXPONENT_CAP)
+
+
+def filter_glossy_warnings(scene, lc_scene, glossy_samples: int) -> list[str]:
+    """The warning of Filter Glossy on glass (module docstring), or none."""
+    cycles = getattr(scene, "cycles", None)
+    if float(getattr(cycles, "blur_glossy", 1.0)) <= 0 or int(glossy_samples) <= 0:
+        return []
+    if int(getattr(cycles, "glossy_bounces", 4)) <= 0 or int(getattr(cycles, "max_bounces", 12)) <= 0:
+        return []
+    if lc_scene.mat_transmission is None:
+        return []
+    used = np.unique(np.asarray(lc_scene.tri_material))
+    names = list(lc_scene.mat_names)
+    spec = np.asarray(lc_scene.mat_specular, np.float32).reshape(-1, 3)
+    expo = np.asarray(lc_scene.mat_exponent, np.float32).reshape(-1)
+    trans = np.asarray(lc_scene.mat_transmission, np.float32).reshape(-1, 3)
+    rough = [m for m in used if spec[m].max() > 0 and 0 < expo[m] < _rough_exponent()]
+    glass = [names[m] for m in used if trans[m].max() > 0]
+    if not rough or not glass:
+        return []
+    return [f"Filter Glossy (Light Paths > Caustics) is not applied to glass: transmitting materials "
+            f"({_named(glass)}) seen in rough glossy reflections stay sharp, where Cycles blurs them"]
+
+
+def caustics_warnings(scene, lc_scene, indirect: bool) -> list[str]:
+    """Warnings for Light Paths > Caustics of the Blender ``scene``
+    (scene.cycles; Cycles' defaults without it) given the exported
+    ``lc_scene`` (its materials' arrays, the triangles' materials) and
+    whether Indirect Light is on (module docstring)."""
+    if not indirect:
+        return []
+    cycles = getattr(scene, "cycles", None)
+    used = np.unique(np.asarray(lc_scene.tri_material))
+    names = list(lc_scene.mat_names)
+    warnings = []
+    spec = np.asarray(lc_scene.mat_specular, np.float32).reshape(-1, 3)
+    trans = np.zeros_like(spec) if lc_scene.mat_transmission is None else np.asarray(
+        lc_scene.mat_transmission, np.float32).reshape(-1, 3)
+    refl = np.zeros_like(spec) if lc_scene.mat_transmission_reflection is None else np.asarray(
+        lc_scene.mat_transmission_reflection, np.float32).reshape(-1, 3)
+    glossy = [names[m] for m in used if max(spec[m].max(), refl[m].max()) >= CAUSTIC_MIN_REFLECTANCE]
+    refracting = [names[m] for m in used if trans[m].max() > 0]
+    if bool(getattr(cycles, "caustics_reflective", True)) and glossy:
+        warnings.append("Reflective Caustics (Light Paths > Caustics) is not supported: the indirect light "
+                        "(virtual point lights) leaves surfaces diffusely, so the light that glossy materials ("
+                        f"{_named(glossy)}) reflect onto diffuse surfaces is missing, as in Cycles with it off")
+    if bool(getattr(cycles, "caustics_refractive", True)) and refracting:
+        warnings.append("Refractive Caustics (Light Paths > Caustics) is not supported: no light reaches "
+                        f"diffuse surfaces through transmitting materials ({_named(refracting)}), as in "
+                        "Cycles with it off")
+    return warnings

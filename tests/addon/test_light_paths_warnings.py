@@ -1,0 +1,102 @@
+"""Light Paths > Caustics (addon/export/light_paths.py): the engine renders
+as Cycles with Reflective and Refractive Caustics off (no path of it has a
+glossy or transmission scattering after a diffuse one). With Indirect Light
+on, each setting left on (Cycles' default) is named in a warning when a
+material it concerns is used; off, or with Indirect Light off (no diffuse
+bounce), no warning. Filter Glossy is honoured but on glass: a scene with a
+rough glossy lobe and glass is warned while it is > 0 and the glossy bounce
+on."""
+
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+from blender_scenes import basic_scene, diffuse_material  # noqa: E402
+
+
+def _warnings(scene):
+    from lightcuts_addon.export.scene import export_scene
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    return export_scene(depsgraph, scene.lightcuts).warnings
+
+
+def _caustic(warnings):
+    return [w for w in warnings if "Caustics" in w]
+
+
+def _bsdf_material(name, box_kind, **inputs):
+    mat = bpy.data.materials.new(name)
+    nt = mat.node_tree
+    for node in list(nt.nodes):
+        if node.bl_idname != "ShaderNodeOutputMaterial":
+            nt.nodes.remove(node)
+    out = next(n for n in nt.nodes if n.bl_idname == "ShaderNodeOutputMaterial")
+    node = nt.nodes.new({"glossy": "ShaderNodeBsdfGlossy", "glass": "ShaderNodeBsdfGlass",
+                         "diffuse": "ShaderNodeBsdfDiffuse"}[box_kind])
+    for key, value in inputs.items():
+        node.inputs[key].default_value = value
+    nt.links.new(node.outputs[0], out.inputs["Surface"])
+    return mat
+
+
+def _scene(empty_scene, box_kind, floor=None):
+    """basic_scene with a diffuse floor (or ``floor``) and the box of a
+    Glossy or Glass BSDF (or diffuse)."""
+    ground, box = basic_scene(empty_scene)
+    ground.data.materials.append(floor or diffuse_material("Ground"))
+    box.data.materials.append(_bsdf_material("BoxMat", box_kind))
+    return empty_scene
+
+
+def test_reflective_caustics_named_with_indirect_light(empty_scene):
+    scene = _scene(empty_scene, "glossy")
+    scene.lightcuts.use_indirect = True
+    found = _caustic(_warnings(scene))
+    assert len(found) == 1 and "Reflective Caustics" in found[0] and "'BoxMat'" in found[0], found
+    scene.cycles.caustics_reflective = False
+    assert _caustic(_warnings(scene)) == []
+    scene.cycles.caustics_reflective = True
+    scene.lightcuts.use_indirect = False
+    assert _caustic(_warnings(scene)) == []
+
+
+def test_refractive_caustics_named_with_indirect_light(empty_scene):
+    scene = _scene(empty_scene, "glass")
+    scene.lightcuts.use_indirect = True
+    scene.cycles.caustics_reflective = False
+    found = _caustic(_warnings(scene))
+    assert len(found) == 1 and "Refractive Caustics" in found[0] and "'BoxMat'" in found[0], found
+    scene.cycles.caustics_refractive = False
+    assert _caustic(_warnings(scene)) == []
+
+
+def test_no_caustics_warning_without_glossy_or_transmitting_materials(empty_scene):
+    scene = _scene(empty_scene, "diffuse")
+    scene.lightcuts.use_indirect = True
+    assert _caustic(_warnings(scene)) == []
+
+
+def _filter(warnings):
+    return [w for w in warnings if "Filter Glossy" in w]
+
+
+def test_filter_glossy_on_glass_seen_in_a_rough_reflection_is_named(empty_scene):
+    scene = _scene(empty_scene, "glass", floor=_bsdf_material("RoughFloor", "glossy", Roughness=0.3))
+    assert scene.cycles.blur_glossy == 1.0 and scene.lightcuts.glossy_samples > 0
+    found = _filter(_warnings(scene))
+    assert len(found) == 1 and "'BoxMat'" in found[0] and "glass" in found[0], found
+    scene.cycles.blur_glossy = 0.0
+    assert _filter(_warnings(scene)) == []
+    scene.cycles.blur_glossy = 1.0
+    scene.lightcuts.glossy_samples = 0
+    assert _filter(_warnings(scene)) == []
+
+
+def test_filter_glossy_honoured_without_glass_or_rough_lobes(empty_scene):
+    scene = _scene(empty_scene, "glossy", floor=_bsdf_material("RoughFloor", "glossy", Roughness=0.3))
+    assert _filter(_warnings(scene)) == []          # (no glass: the blur is honoured)
+    bpy.data.materials["RoughFloor"].node_tree.nodes["Glossy BSDF"].inputs["Roughness"].default_value = 0.0
+    bpy.data.materials["BoxMat"].node_tree.nodes["Glossy BSDF"].inputs["Roughness"].default_value = 0.0
+    glass = _bsdf_material("Pane", "glass")
+    bpy.data.objects["Box"].data.materials[0] = glass
+    assert _filter(_warnings(scene)) == []          # (no rough lobe: no glossy ray reaches the glass)
