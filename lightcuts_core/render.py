@@ -15,7 +15,7 @@ from .camera import camera_samples, filter_weights, generate_rays, samples_per_p
 from .cancel import Cancelled
 from .lightforest import LightForest
 from .raytrace import Tracer, default_threads
-from .refiners import create_refiner, refiner_name
+from .refiners import POINT_CHUNK, create_refiner, merge_results, refiner_name
 from .scene import Scene, face_normals, with_camera
 from .settings import RenderSettings
 from .shading import ShadingPoints, luminance
@@ -38,8 +38,12 @@ CLAMP_PROBE_PAIRS = 1 << 23
 # Camera samples traced per batch of whole tiles (Renderer._camera_paths):
 # the rays, hits, material evaluations and wavefront of a batch are its
 # temporaries, so their memory is bounded by the batch, not by the image
-# (docs/PERFORMANCE.md, "Memory and scale: the night city").
-CAMERA_BATCH_SAMPLES = 1 << 18
+# (docs/PERFORMANCE.md, "Memory and scale: the night city"). 2^16 (16
+# tiles of 64 x 64 at 1 spp): the conference room's camera rays at 640x480
+# peaked at 94.6 MiB against 214.1 MiB with 2^18 (83.6 MiB with 2^14: the
+# frame's points and their merge), CPU 0.55-0.81 s either way
+# (python -m tools.bench.frame_memory --camera-only 16384,32768,65536,262144).
+CAMERA_BATCH_SAMPLES = 1 << 16
 
 
 @dataclasses.dataclass
@@ -626,8 +630,18 @@ class Renderer:
         refiner = create_refiner(refiner_name(settings), settings)
 
         def shade(index, grid, tracer):
+            # (the pilot's points, 1% of the frame's, in runs of at most
+            # POINT_CHUNK, a tile's camera points: its work is a tile's,
+            # not a share of the image; a run's blocks stay within it)
             tile_setup = _workers.WorkerSetup(setup.scene, setup.forest, grid, None, self.offset_scale, refiner)
-            return _workers.shade_tile(tile_setup, tracer, _workers.TileTask(points.take(index), xy[index]))
+
+            def run(rows):
+                return _workers.shade_tile(tile_setup, tracer, _workers.TileTask(points.take(rows), xy[rows]))
+            if len(index) <= POINT_CHUNK:
+                return run(index)
+            return merge_results(len(index), *[(np.arange(a, min(a + POINT_CHUNK, len(index))),
+                                                run(index[a:a + POINT_CHUNK]))
+                                               for a in range(0, len(index), POINT_CHUNK)])   # (a loop per run)
 
         return frame_grid(direct.scene, direct.forest, self.tracer, points, shade,
                           cache_dir=settings.visibility_cache_dir, cancel=cancel, seed=settings.seed)

@@ -72,6 +72,60 @@ def test_the_grid_prepass_peak_does_not_grow_with_the_frame(tmp_path, monkeypatc
     assert large <= 1.25 * small + (256 << 10), (small, large)
 
 
+def _pilot_shade(renderer, scene, tmp_path):
+    """Renderer.frame_visibility's shade(index, grid, tracer) for the pilot
+    over the frame's points (frame_grid not run), and the frame's points."""
+    from lightcuts_core import visgrid_frame
+    from lightcuts_core.render import RenderSettings
+    captured = {}
+
+    def capture(setup, points, xy, settings, cancel=None):
+        captured.update(args=(setup, points, xy, settings))
+        raise KeyboardInterrupt   # (only the frame's points are wanted)
+
+    original = renderer.frame_visibility
+    renderer.frame_visibility = capture
+    with pytest.raises(KeyboardInterrupt):
+        renderer.render(RenderSettings(threads=1, processes=False, visibility_cache_dir=str(tmp_path)))
+    del renderer.frame_visibility
+    grid_of = visgrid_frame.frame_grid
+    try:
+        visgrid_frame.frame_grid = lambda *a, **k: captured.update(shade=a[4]) or (None, None)
+        original(*captured["args"])
+    finally:
+        visgrid_frame.frame_grid = grid_of
+    return captured["shade"], captured["args"][1]
+
+
+def test_the_pilot_shades_in_runs_of_a_tile(tmp_path, monkeypatch):
+    """The pilot's points (1% of the frame's: 20,000 at 1920 x 1080) are
+    shaded in runs of at most refiners.POINT_CHUNK points (here 64): 16 runs
+    peak as one run does (within 25% + 256 KiB; in one call: ~4x, measured
+    on the conference at 640x480, 16,384 points: 56.8 MiB in one call,
+    18.0 MiB in runs of 4,096); every point gets its run's cut."""
+    from lightcuts_core import render as render_module
+    scene = testscenes.partition_room(300, 48, 36)
+    renderer = Renderer(scene, threads=1)
+    try:
+        shade, points = _pilot_shade(renderer, scene, tmp_path)
+        monkeypatch.setattr(render_module, "POINT_CHUNK", 64)
+        index = np.arange(16 * 64) + 200
+        shade(index, None, renderer.tracer)   # (the refiner's per-thread buffers made once)
+        tracemalloc.start()
+        try:
+            with traced_peak() as one:
+                shade(index[:64], None, renderer.tracer)
+            with traced_peak() as runs:
+                res = shade(index, None, renderer.tracer)
+        finally:
+            tracemalloc.stop()
+        assert res.cut_size.shape == (index.size,)
+        assert np.array_equal(res.cut_size[64:128], shade(index[64:128], None, renderer.tracer).cut_size)
+        assert runs.bytes <= 1.25 * one.bytes + (256 << 10), (one.bytes, runs.bytes)
+    finally:
+        renderer.close()
+
+
 def test_pixels_and_rows_of_the_frame_as_the_arrays_they_replace():
     """_PointPixels[index] = the (P,2) pixel array the render built before
     ((-1, -1) off the camera hits), of rows too; _PointRows = points.take(rows)."""

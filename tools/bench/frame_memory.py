@@ -5,7 +5,7 @@ phase's peak, by site (file:line), so that the image-sized ones show.
 
     .venv/bin/python -m tools.bench.frame_memory [--scene conference|PATH.npz] [--size 640x480]
         [--indirect] [--error-floor 0.03] [--threads 2] [--in-threads] [--min-mib 1] [--cache-dir DIR]
-        [--max-cut M] [--camera-batch SAMPLES]
+        [--max-cut M] [--camera-batch SAMPLES] [--camera-only SAMPLES,SAMPLES --repeat 2]
 
 --scene conference: the LBL conference room (tools/bench/objscene.py, 4,000
 lights); a .npz path: a saved scene (e.g. /tmp/lc-city/city.npz made by
@@ -92,6 +92,28 @@ def load(args):
     return dataclasses.replace(load_scene(args.scene), width=w, height=h)
 
 
+def camera_only(renderer, scene, settings, batches, repeat):
+    """The camera rays alone at each batch size (CAMERA_BATCH_SAMPLES),
+    alternated: process CPU seconds (Embree's threads included) and own
+    peak (traced_peak) per run."""
+    from lightcuts_core import memory, render as render_module
+    resolved, _ = settings.resolve()
+    tracemalloc.start()
+    print(f"# {scene.width}x{scene.height}: camera rays (Renderer._camera_paths) per batch size")
+    for r in range(repeat):
+        for b in batches:
+            render_module.CAMERA_BATCH_SAMPLES = b
+            c0 = time.process_time()
+            with memory.traced_peak() as p:
+                out = renderer._camera_paths(scene, resolved, None)
+            cpu = time.process_time() - c0
+            print(f"run {r + 1}: batches of {b:>9,} samples: CPU {cpu:6.2f} s, own peak {p.bytes / MiB:8.1f} MiB, "
+                  f"{len(out[4].points):,} shading points")
+            del out
+    tracemalloc.stop()
+    renderer.close()
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scene", default="conference")
@@ -104,6 +126,10 @@ def main(argv=None):
     ap.add_argument("--min-mib", type=float, default=1.0)
     ap.add_argument("--cache-dir", default=None, help="the grid's cache folder (default: a new empty one)")
     ap.add_argument("--camera-batch", type=int, default=None, help="render.CAMERA_BATCH_SAMPLES (default: as is)")
+    ap.add_argument("--camera-only", default=None, metavar="SAMPLES,SAMPLES",
+                    help="only the camera rays (Renderer._camera_paths) at each batch size, alternated "
+                         "--repeat times: CPU seconds and own peak")
+    ap.add_argument("--repeat", type=int, default=2)
     args = ap.parse_args(argv)
 
     from lightcuts_core import memory, render as render_module, workers
@@ -120,6 +146,8 @@ def main(argv=None):
                               visibility_cache_dir=cache_dir, **extra)
     t0 = time.perf_counter()
     renderer = Renderer(scene, threads=args.threads)
+    if args.camera_only:
+        return camera_only(renderer, scene, settings, [int(v) for v in args.camera_only.split(",")], args.repeat)
     if args.indirect:
         renderer.light_setup(settings)   # (the VPLs traced before the clock, as the set-up)
     t_setup = time.perf_counter() - t0
