@@ -563,17 +563,43 @@ def clamp_distance(vpls: VPLs, scene, fraction: float = 0.02, mode: str = "diago
     raise ValueError(f"mode: expected 'diagonal' or 'spacing', got {mode!r}")
 
 
+# The probe's far pairs (d >= d_min: unclamped, they count in the total
+# only) are traced for one VPL in `stride` (stride = ceil(N / FAR_VPLS))
+# and weighted by stride: a systematic sample of the VPLs, so the total is
+# unbiased over the stride's offsets (exact summed over them). The near
+# pairs, which hold all of the removed light, are traced for every VPL.
+# Measured on the conference at 160x120 (256 points, 32,301 VPLs): the
+# probe's CPU 2.2 s -> docs/PERFORMANCE.md "the clamp's probe".
+FAR_VPLS = 2048
+
+
 def clamped_energy_fraction(points_position, points_normal, points_diffuse, vpls: VPLs, tracer,
                             d_min: float, offset: float | None = None,
-                            block_pairs: int = 1 << 20) -> float:
+                            block_pairs: int = 1 << 20, far_vpls: int | None = None,
+                            far_offset: int = 0) -> float:
     """Fraction of the VPLs' exact diffuse contribution at P shading points
     that clamping G to 1/max(d^2, d_min^2) removes (luminance-weighted):
+    removed / total of clamped_energy_sums (0 when the total is 0)."""
+    removed, total = clamped_energy_sums(points_position, points_normal, points_diffuse, vpls, tracer,
+                                         d_min, offset, block_pairs, far_vpls, far_offset)
+    return removed / total if total > 0 else 0.0
+
+
+def clamped_energy_sums(points_position, points_normal, points_diffuse, vpls: VPLs, tracer,
+                        d_min: float, offset: float | None = None, block_pairs: int = 1 << 20,
+                        far_vpls: int | None = None, far_offset: int = 0) -> tuple[float, float]:
+    """(removed, total): the luminance the clamp removes from the VPLs' exact
+    diffuse contribution at P shading points, and that contribution:
 
         C_pv   = rho_p / pi * max(0, n_p . w) * max(0, n_v . -w) * V_pv * J_v / d^2
         C'_pv  = same with 1 / max(d^2, d_min^2)
-        return   sum lum(C - C') / sum lum(C)          (0 when sum C = 0)
+        removed = sum lum(C - C')  over the near pairs (d < d_min), every VPL
+        total   = sum_near lum(C) + s * sum_far lum(C) over the VPLs v with
+                  v = far_offset (mod s), s = ceil(N / far_vpls)
 
-    Every (point, VPL) pair, one shadow ray each where C > 0, vectorised in
+    (far pairs: C = C'; the systematic sample is unbiased over the offsets
+    0..s-1 and exact summed over them; far_vpls None: FAR_VPLS, 0: every
+    VPL, s = 1). One shadow ray per traced pair with C > 0, vectorised in
     blocks of about ``block_pairs`` pairs. points_position (P,3),
     points_normal (P,3) unit (facing the viewer; also the shadow-ray offset
     direction), points_diffuse (P,3) rho_d. offset: shadow rays start that
@@ -585,40 +611,47 @@ def clamped_energy_fraction(points_position, points_normal, points_diffuse, vpls
     rho = np.asarray(points_diffuse, np.float64).reshape(-1, 3)
     n_p, n_v = x.shape[0], len(vpls)
     if n_p == 0 or n_v == 0:
-        return 0.0
+        return 0.0, 0.0
     if offset is None:
         both = np.concatenate([x, vpls.position]).astype(np.float64)
         offset = 1e-4 * max(float(np.linalg.norm(both.max(0) - both.min(0))), 1e-3)
     offset = np.float32(offset)
     d_min2 = float(d_min) ** 2
-    # K_pv = sum_c w_c rho_pc J_vc / pi: luminance of the colour product (P,N)
-    j = vpls.intensity.astype(np.float64)
+    far_vpls = FAR_VPLS if far_vpls is None else int(far_vpls)
+    stride = max(1, -(-n_v // far_vpls)) if far_vpls > 0 else 1     # s = ceil(N / far_vpls)
+    far_traced = (np.arange(n_v) % stride) == (int(far_offset) % stride)   # (N,) bool
+    # K_pv = sum_c w_c rho_pc J_vc / pi: luminance of the colour product
+    j_lum = vpls.intensity.astype(np.float64) * _LUM64                 # (N,3)
     rows = max(1, int(block_pairs) // n_v)
     total = 0.0
     removed = 0.0
     for a in range(0, n_p, rows):
         b = min(n_p, a + rows)
-        k = ((rho[a:b] * _LUM64) @ j.T / math.pi).ravel()                 # (B*N,)
-        w = (vpls.position[None, :, :] - x[a:b, None, :]).reshape(-1, 3)  # x -> VPL
-        d2 = np.einsum("ij,ij->i", w, w)
+        w = vpls.position[None, :, :] - x[a:b, None, :]                # (B,N,3) x -> VPL
+        d2 = np.einsum("ijk,ijk->ij", w, w)                            # (B,N)
+        # traced: every near pair, the far pairs of one VPL in `stride`
+        pt, vl = np.nonzero((d2 < d_min2) | far_traced[None, :])
+        w = w[pt, vl].astype(np.float64)
+        d2 = d2[pt, vl].astype(np.float64)
+        pt = pt + a
         d = np.sqrt(d2)
         inv_d = np.divide(1.0, d, out=np.zeros_like(d), where=d > 0)
         w *= inv_d[:, None]
-        cos_p = np.einsum("ij,ij->i", np.repeat(nx[a:b], n_v, axis=0), w)
-        cos_v = -np.einsum("ij,ij->i", np.tile(vpls.normal, (b - a, 1)), w)
+        cos_p = np.einsum("ij,ij->i", nx[pt], w)
+        cos_v = -np.einsum("ij,ij->i", vpls.normal[vl], w)
+        k = np.einsum("ij,ij->i", rho[pt], j_lum[vl]) / np.pi
         cc = np.maximum(cos_p, 0) * np.maximum(cos_v, 0) * k
         live = np.flatnonzero((cc > 0) & (d > 0))
         if live.size == 0:
             continue
-        pt = a + live // n_v
-        origin = x[pt] + offset * nx[pt]
-        tfar = np.maximum(d[live] - 2 * offset, 0)
-        blocked = tracer.occluded(origin, w[live], tfar)
+        origin = x[pt[live]] + offset * nx[pt[live]]
+        tfar = np.maximum(d[live] - 2 * offset, 0).astype(np.float32)
+        blocked = tracer.occluded(origin, w[live].astype(np.float32), tfar)
         vis = live[~blocked]
-        cc_v = cc[vis].astype(np.float64)
-        d2_v = d2[vis].astype(np.float64)
-        exact = cc_v / d2_v                                                # G = cos cos / d^2
-        clamped = cc_v / np.maximum(d2_v, d_min2)                          # clamped G
-        total += float(exact.sum())
-        removed += float((exact - clamped).sum())
-    return removed / total if total > 0 else 0.0
+        cc_v, d2_v = cc[vis], d2[vis]
+        exact = cc_v / d2_v                                            # G = cos cos / d^2
+        near = d2_v < d_min2
+        # (near: every VPL, weight 1; far: C' = C, weight stride)
+        total += float(exact[near].sum()) + stride * float(exact[~near].sum())
+        removed += float((exact[near] - cc_v[near] / d_min2).sum())    # C - C', d < d_min
+    return removed, total

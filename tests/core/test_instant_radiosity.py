@@ -381,7 +381,7 @@ def test_clamped_energy_fraction():
         assert d_min == pytest.approx(0.02 * math.sqrt(3))
         assert ir.clamp_distance(vpls, scene, mode="spacing") == pytest.approx(
             math.sqrt(6 / len(vpls)), rel=1e-6)
-        fracs = [ir.clamped_energy_fraction(x, NORMALS, rho_x, vpls, tracer, d, block_pairs=1000)
+        fracs = [ir.clamped_energy_fraction(x, NORMALS, rho_x, vpls, tracer, d, block_pairs=1000, far_vpls=0)
                  for d in (0.1, 0.2, 0.5)]
         assert 0 < fracs[0] < fracs[1] < fracs[2] < 1
         # brute force: every pair through eval_mg (exact) and the clamped G
@@ -396,5 +396,20 @@ def test_clamped_energy_fraction():
         d2 = dist.astype(np.float64) ** 2
         want = (c * (1 - d2 / np.maximum(d2, 0.2 ** 2))).sum() / c.sum()
         assert fracs[1] == pytest.approx(want, rel=1e-3)
+        # far pairs sampled (one VPL in s = 4, weighted by s): the removed
+        # light exact, the total exact summed over the s offsets
+        exact_removed, exact_total = ir.clamped_energy_sums(x, NORMALS, rho_x, vpls, tracer, 0.2, far_vpls=0)
+        assert exact_removed / exact_total == pytest.approx(want, rel=1e-3)
+        s = -(-len(vpls) // 750)
+        assert s == 4
+        sums = [ir.clamped_energy_sums(x, NORMALS, rho_x, vpls, tracer, 0.2, block_pairs=1000,
+                                       far_vpls=750, far_offset=o) for o in range(s)]
+        for removed, total in sums:
+            assert removed == pytest.approx(exact_removed, rel=1e-9)
+            assert total != pytest.approx(exact_total, rel=1e-6)   # (a sample, not the sum)
+            assert total == pytest.approx(exact_total, rel=0.1)
+        assert np.mean([t for _, t in sums]) == pytest.approx(exact_total, rel=1e-6)
+        # the default (s = 2 here) within 3% of the exact fraction
+        assert ir.clamped_energy_fraction(x, NORMALS, rho_x, vpls, tracer, 0.2) == pytest.approx(want, rel=0.03)
     finally:
         tracer.close()
