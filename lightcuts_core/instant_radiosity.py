@@ -568,8 +568,8 @@ def clamp_distance(vpls: VPLs, scene, fraction: float = 0.02, mode: str = "diago
 # and weighted by stride: a systematic sample of the VPLs, so the total is
 # unbiased over the stride's offsets (exact summed over them). The near
 # pairs, which hold all of the removed light, are traced for every VPL.
-# Measured on the conference at 160x120 (256 points, 32,301 VPLs): the
-# probe's CPU 2.2 s -> docs/PERFORMANCE.md "the clamp's probe".
+# (conference 160x120, 256 points x 32,301 VPLs: 0.45 CPU s, 10.15% removed,
+# against 2.00 s for every pair; tools/bench/clamp_probe.py, docs/PERFORMANCE.md)
 FAR_VPLS = 2048
 
 
