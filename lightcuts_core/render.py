@@ -30,7 +30,8 @@ from . import memory as _memory
 from . import workers as _workers
 
 # Shading points at which the energy removed by the VPL clamp is measured
-# (every VPL, every shadow ray; instant_radiosity.clamped_energy_fraction):
+# (every near pair, the far pairs of one VPL in ceil(N / FAR_VPLS), each
+# with its shadow ray; instant_radiosity.clamped_energy_fraction):
 # up to CLAMP_PROBE_POINTS spread evenly over the image, fewer when that
 # would exceed CLAMP_PROBE_PAIRS (point, VPL) pairs, at least 32.
 CLAMP_PROBE_POINTS = 256
@@ -648,8 +649,8 @@ class Renderer:
 
     def _clamped_energy(self, setup: LightSetup, points, rows=None) -> float:
         """Fraction of the VPLs' light that the clamp removes, measured at
-        up to CLAMP_PROBE_POINTS shading points of this view (every VPL,
-        every shadow ray, diffuse part): of the points ``rows`` (K,) of
+        up to CLAMP_PROBE_POINTS shading points of this view (diffuse part,
+        shadow rays; far pairs sampled, instant_radiosity.FAR_VPLS): of the points ``rows`` (K,) of
         ``points`` (None: all of them)."""
         from .instant_radiosity import clamped_energy_fraction
         n = points.position.shape[0] if rows is None else len(rows)
