@@ -70,13 +70,14 @@ def compensation_rays(points: ShadingPoints, point_ids: np.ndarray, n_rays: int,
 
 
 def compensate(paths: CameraPaths, scene, tracer, tri_normal_geo, surface_points, d_min: float,
-               n_rays: int, offset: float, sample_key: np.ndarray | None = None) -> CameraPaths:
+               n_rays: int, offset: float, sample_key: np.ndarray | None = None, seed: int = 0) -> CameraPaths:
     """paths with the clamp's compensation points added (module docstring):
     for every shading point with a diffuse lobe, n_rays cosine rays; each
     that hits a surface closer than d_min adds a secondary point (primary
     False) of its sample there. surface_points: render.surface_points.
     sample_key (S,) int64: the samples' keys for the random numbers (None:
-    their index). Returns a new CameraPaths (points sorted by sample) and
+    their index); seed: the render's seed, mixed into them (as Cycles' seed
+    and the glossy rays', specular.py: another seed, other rays). Returns a new CameraPaths (points sorted by sample) and
     marks the added points in ``compensation`` (their light is the sample's
     indirect light); the input is not changed."""
     points = paths.points
@@ -85,10 +86,11 @@ def compensate(paths: CameraPaths, scene, tracer, tri_normal_geo, surface_points
         return unchanged
     keys = (np.arange(paths.alpha.shape[0], dtype=np.uint64) if sample_key is None
             else np.asarray(sample_key).astype(np.uint64))
-    # a point's key: its sample's key and its rank among its sample's points
+    # a point's key: the seed, its sample's key and its rank among its sample's points
     first = np.searchsorted(paths.sample, paths.sample, side="left")
     rank = np.arange(len(points)) - first
-    point_ids = _mix(keys[paths.sample], rank.astype(np.uint64))
+    seeded = _mix(np.full(keys.shape[0], int(seed) & 0xFFFFFFFF, np.uint64), keys)
+    point_ids = _mix(seeded[paths.sample], rank.astype(np.uint64))
     parent, origin, direction = compensation_rays(points, point_ids, n_rays, offset)
     if parent.size == 0:
         return unchanged

@@ -801,7 +801,8 @@ class Renderer:
             if settings.vpl_compensation and scene.n_vpl and scene.vpl_clamp > 0:
                 # the clamp's removed light, gathered back (clamp_compensation.py)
                 part = compensate(part, scene, self.tracer, self.tri_normal_geo, surface_points,
-                                  float(scene.vpl_clamp), settings.vpl_compensation, self.offset_scale, key)
+                                  float(scene.vpl_clamp), settings.vpl_compensation, self.offset_scale, key,
+                                  settings.seed)
             if aovs is not None:   # (the unweighted camera hits serve the data passes only)
                 _add_aovs(aovs, scene, settings, part, xs[q0:q1], ys[q0:q1], spp, weights[q0 * spp:q1 * spp])
             part.camera_points = None

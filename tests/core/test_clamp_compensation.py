@@ -102,3 +102,27 @@ def test_the_compensated_light_is_all_in_the_indirect_pass(cornell, unclamped):
     np.testing.assert_allclose(comp.direct + comp.indirect, comp.radiance, rtol=1e-5, atol=1e-6)
     np.testing.assert_allclose(comp.direct, plain.direct, rtol=1e-4, atol=1e-6 * plain.radiance.max())
     assert (comp.indirect @ LUMINANCE).sum() > 1.005 * (plain.indirect @ LUMINANCE).sum()
+
+
+def test_the_seed_changes_the_compensation_rays(cornell):
+    """The render's seed is mixed into the rays' random numbers (as the
+    glossy rays', and as Cycles' seed changes every path): the same seed
+    gives the same points, another seed other points of the same kind."""
+    renderer = Renderer(cornell)
+    settings = RenderSettings(**REF).resolve()[0]
+    scene = renderer.light_setup(settings).scene
+    _, _, _, _, paths = renderer._camera_paths(scene, settings, None)
+    d_min, k = 0.1 * scene.diagonal(), 4
+
+    def added(seed):
+        out = compensate(paths, scene, renderer.tracer, renderer.tri_normal_geo, surface_points, d_min, k,
+                         renderer.offset_scale, seed=seed)
+        return out.points.take(np.flatnonzero(~out.primary))
+
+    a, a2, b = added(0), added(0), added(1)
+    np.testing.assert_array_equal(a.position, a2.position)
+    n = min(len(a.position), len(b.position))
+    assert not np.array_equal(a.position[:n], b.position[:n])
+    # the same estimator: about as many points, of about the same total weight
+    assert len(b.position) == pytest.approx(len(a.position), rel=0.1)
+    assert b.diffuse.sum() == pytest.approx(a.diffuse.sum(), rel=0.1)

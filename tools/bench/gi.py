@@ -2,7 +2,7 @@
 
     .venv/bin/python -m tools.bench.gi [--scale 50] [--samples 16,64,256]
         [--ref-samples 1024] [--diffuse] [--visibility-grid] [--cache DIR] [--blend FILE] [--save DIR]
-        [--vpl-clamp M] [--compensation K]
+        [--vpl-clamp M] [--compensation K] [--seeds 0,1]
 
 On blend_scenes/conference.blend (24 area lights, Lightcuts light budget
 4,000; 640 x 480 at --scale 100), all in one run:
@@ -32,6 +32,15 @@ On blend_scenes/conference.blend (24 area lights, Lightcuts light budget
    than 1% of the mean (the tests' measure, less dominated by a few pixels).
    How concentrated each image's error is: the share of the squared error
    held by its worst 1% and 0.1% of the pixels.
+
+With --seeds s0,s1,... Lightcuts' GI image is rendered once per seed (the
+engine's seed: the VPLs, the compensation's and the glossy rays' random
+numbers) and its error split into noise and what stays the same whatever
+the seed: the per-render noise sigma^2 = mean over the pixels of the
+variance across the seeds (ddof 1), and the systematic part
+e_sys^2 = RMSE(mean of the n images)^2 - sigma^2 / n - (reference noise)^2,
+all relative to the mean of the reference. The table's row and the ratios
+are the first seed's.
 
 Times are wall-clock seconds of bpy.ops.render.render for Cycles (scene sync
 and BVH included) and the engine's total for Lightcuts (export included) on
@@ -149,9 +158,11 @@ def render_cycles(args, samples, seed, tmp):
     return read_rgb(scene.render.filepath), elapsed, cpu
 
 
-def render_lightcuts(args, use_indirect, tmp):
+def render_lightcuts(args, use_indirect, tmp, seed=None):
     scene = open_scene(args.blend, args.scale, args.diffuse)
     scene.render.engine = "LIGHTCUTS"
+    if seed is not None:
+        scene.lightcuts.seed = int(seed)
     scene.lightcuts.use_indirect = bool(use_indirect)
     scene.lightcuts.indirect_bounces = int(args.bounces)
     scene.lightcuts.vpl_budget = int(args.vpl_budget)
@@ -160,7 +171,8 @@ def render_lightcuts(args, use_indirect, tmp):
     if args.compensation is not None:
         scene.lightcuts.vpl_compensation = int(args.compensation)
     scene.lightcuts.use_visibility_grid = bool(args.visibility_grid)   # explicit: plain cuts by default
-    scene.render.filepath = os.path.join(tmp, f"lightcuts_{'gi' if use_indirect else 'direct'}.exr")
+    name = f"gi{'' if seed is None else f'_seed{seed}'}" if use_indirect else "direct"
+    scene.render.filepath = os.path.join(tmp, f"lightcuts_{name}.exr")
     img, stats, _ = timed_engine_render(scene)
     stats["light_budget"] = int(scene.lightcuts.light_budget)
     return img, stats
@@ -231,6 +243,9 @@ def main(argv=None):
     parser.add_argument("--diffuse", action="store_true",
                         help="make every material purely diffuse (both renderers): GI without the glossy model")
     parser.add_argument("--save", default=None, help="directory to keep every image in (EXR)")
+    parser.add_argument("--seeds", default=None,
+                        help="Lightcuts GI at each of these seeds (e.g. 0,1): its error split into noise and "
+                             "systematic (default: one render at the scene's seed)")
     args = parser.parse_args(argv)
     sweep = [int(s) for s in args.samples.split(",") if s.strip()]
     if not os.path.exists(args.blend):
@@ -250,11 +265,17 @@ def main(argv=None):
         direct_img, direct = render_lightcuts(args, False, tmp)
         print(f"  lightcuts direct: {direct['lights']:,} lights, cut {direct['cut_mean']:.1f}, "
               f"{direct['time_blender_total']:.1f} s", flush=True)
-        gi_img, gi = render_lightcuts(args, True, tmp)
-        print(f"  lightcuts GI: {gi['lights_direct']:,} lights + {gi['vpls']:,} VPLs, cut {gi['cut_mean']:.1f}, "
-              f"{gi['time_blender_total']:.1f} s (VPLs {gi.get('time_vpl_generation', 0):.1f} s), clamp "
-              f"{gi['vpl_clamp']:.3f} m removes {100 * gi['vpl_clamped_energy']:.2f}% of the VPLs' light",
-              flush=True)
+        seeds = [int(x) for x in args.seeds.split(",")] if args.seeds else [None]
+        gi_runs = []
+        for seed in seeds:
+            gi_img, gi = render_lightcuts(args, True, tmp, seed)
+            gi_runs.append((seed, gi_img, gi))
+            print(f"  lightcuts GI{'' if seed is None else f' seed {seed}'}: {gi['lights_direct']:,} lights + "
+                  f"{gi['vpls']:,} VPLs, cut {gi['cut_mean']:.1f}, {gi['time_blender_total']:.1f} s, "
+                  f"{gi['time_cpu']:.1f} CPU s (VPLs {gi.get('time_vpl_generation', 0):.1f} s), clamp "
+                  f"{gi['vpl_clamp']:.3f} m removes {100 * gi['vpl_clamped_energy']:.2f}% of the VPLs' light",
+                  flush=True)
+        _, gi_img, gi = gi_runs[0]
         ref, ref_noise, ref_seconds, cached = converged_reference(args, tmp)
         if args.save:
             write_rgb(os.path.join(args.save, "cycles_converged.exr"), ref)
@@ -307,7 +328,26 @@ def main(argv=None):
                   f"{t_eq:.1f} s / {cpu_eq:.1f} CPU s against Lightcuts' {gi['time_blender_total']:.1f} s / "
                   f"{gi['time_cpu']:.1f} CPU s: Cycles takes x{t_eq / gi['time_blender_total']:.2f} "
                   f"(CPU x{cpu_eq / gi['time_cpu']:.2f}).")
+    if len(gi_runs) > 1:
+        split_error(gi_runs, ref, ref_noise, corrected)
     print(f"({CREDIT}.)")
+
+
+def split_error(gi_runs, ref, ref_noise, corrected):
+    """Print each seed's error and the split of Lightcuts' error into the
+    per-render noise and the systematic part (module docstring)."""
+    yr = ref @ LUMINANCE64
+    ys = np.stack([img @ LUMINANCE64 for _, img, _ in gi_runs])          # (n, H, W)
+    n = ys.shape[0]
+    sigma = math.sqrt(float(np.mean(np.var(ys, axis=0, ddof=1)))) / float(yr.mean())
+    e_mean = rel_rmse(np.mean([img for _, img, _ in gi_runs], axis=0), ref)
+    e_sys = math.sqrt(max(e_mean ** 2 - sigma ** 2 / n - ref_noise ** 2, 0.0))
+    for seed, img, st in gi_runs:
+        print(f"  seed {seed}: relative RMSE corrected {100 * corrected(rel_rmse(img, ref)):.2f}%, mean rel. error "
+              f"{100 * mean_rel_err(img, ref):.2f}%, cut {st['cut_mean']:.1f}, {st['time_cpu']:.1f} CPU s")
+    print(f"Lightcuts GI over {n} seeds: per-render noise {100 * sigma:.2f}%, the mean image's RMSE "
+          f"{100 * e_mean:.2f}% (reference noise {100 * ref_noise:.2f}%): systematic {100 * e_sys:.2f}% "
+          f"(relative to the reference's mean luminance).")
 
 
 if __name__ == "__main__":
