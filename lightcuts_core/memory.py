@@ -16,7 +16,9 @@ clear message) when that is more than what is left:
   shading points and camera paths, the images, and the camera rays' batch
   of temporaries; measured 401 B per sample at 1920x1080 and 1 sample per
   pixel, 336 B at 4: ``python -m tools.bench.city --buffers``; 765 B and
-  717 B before the camera rays were traced in batches of tiles);
+  717 B before the camera rays were traced in batches of tiles; 367 B at
+  1 sample since the pre-passes read the frame in batches, 386 B in the
+  same run before);
 - the glossy bounce's secondary shading points (specular.py: every rough
   glossy point spawns RenderSettings.glossy_samples GGX rays whose hits
   the frame keeps until its tiles are shaded): ``SECONDARY_POINT_BYTES``

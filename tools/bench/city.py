@@ -38,7 +38,8 @@ of its own each; prints the process's peak RSS (VmHWM) over its RSS before
 render() and that per pixel sample.
 
 Linux only (/proc). The figures are in docs/PERFORMANCE.md, "Memory and
-scale: the night city".
+scale: the night city". Each phase's own peak and the allocations alive at
+it, by site: ``python -m tools.bench.frame_memory --scene CITY.npz``.
 """
 
 from __future__ import annotations
