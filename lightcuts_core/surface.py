@@ -120,15 +120,17 @@ class SurfaceSample:
 # such lobes to other methods). n = 2 / roughness^4 - 2: roughness <= ~0.14.
 MIRROR_EXPONENT = 5000.0
 # GGX lobes this smooth or smoother are delta mirrors (a2 = roughness^4).
-# Measured against Cycles on a metal plate reflecting an area light and the
-# lit room (tools/bench/bench_mirror_threshold.py, docs/MATERIALS.md): as a
-# mirror the plate's error grows with roughness (0.67% at 0.02, 6.7% at
-# 0.085, 9.3% at 0.1, 13.6% at 0.12), as a GGX lobe shaded by the lights it
-# stays near 9% (the lit surroundings it reflects are missing) and shows the
-# area light's samples as spikes below 0.07; they cross at ~0.097. The
-# conference room's roughness-0.1 dielectrics (tables, wood, trim) are
-# closer to Cycles as mirrors (the room 2.04% against 2.40% as GGX): 0.105.
-MIRROR_ROUGHNESS = 0.105
+# Measured against Cycles with the glossy bounce (Glossy Samples 4) on a
+# metal plate reflecting an area light and the lit wall
+# (tools/bench/bench_mirror_threshold.py, docs/MATERIALS.md): as a GGX lobe
+# (its lights plus its glossy rays) the plate is closer to Cycles than as a
+# mirror at every roughness >= 0.05 (plate mean error 4.0% against 28.5% at
+# 0.06, 7.1% against 32.1% at 0.065; the mirror misses the blur), but the
+# area light's stratified samples show as spikes in sharper lobes (brightest
+# pixel 1.15x Cycles' at 0.05, 1.11x at 0.055, 1.08x at 0.06, 1.06x at
+# 0.065). Roughness 0.06 stays a mirror, 0.065 is GGX: 0.0625 (0.105
+# before the glossy bounce, measured without it).
+MIRROR_ROUGHNESS = 0.0625
 
 
 def near_specular_to_mirror(sample: SurfaceSample, min_exponent: float = MIRROR_EXPONENT,

@@ -88,8 +88,8 @@ def test_ggx_matches_the_microfacet_brdf():
     near = rng.random(20000) < 0.5
     r = pts.mirror + 0.05 * rng.normal(size=(20000, 3))
     wi[near] = (r / np.linalg.norm(r, axis=1, keepdims=True))[near]
-    # (the lobes a render shades: roughness >= surface.MIRROR_ROUGHNESS; the
-    # sharper ones are mirrors, their float32 peak is looser than 2e-3)
+    # (roughness >= 0.1; the sharper lobes a render shades, from
+    # surface.MIRROR_ROUGHNESS up: test_sharp_ggx_matches_the_microfacet_brdf)
     g = pts.ggx_lobe & (pts.ggx[:, 0] >= np.float32(0.1) ** 4)
     t = ggx_table(pts)[g]
     ci = np.maximum(np.sum(pts.normal[g] * wi[g], 1), 0).astype(np.float32)
@@ -104,6 +104,31 @@ def test_ggx_matches_the_microfacet_brdf():
     diff = pts.diffuse / np.pi * np.maximum(np.sum(pts.normal * wi, 1), 0)[:, None]
     np.testing.assert_allclose(mg[g], diff[g] + got, rtol=1e-5, atol=1e-7)
     assert g.sum() > 0.6 * len(pts)
+
+
+def test_sharp_ggx_matches_the_microfacet_brdf():
+    """The sharpest lobes a render shades as GGX (roughness from
+    surface.MIRROR_ROUGHNESS to 0.1; smoother ones are mirrors): ggx_mg
+    within 1e-2 of the float64 BRDF (float32 near so sharp a peak)."""
+    from lightcuts_core import surface
+    rng = np.random.default_rng(11)
+    pts = ggx_points(rng, 20000)
+    rough = rng.uniform(surface.MIRROR_ROUGHNESS, 0.1, 20000)
+    pts.ggx[:, 0] = np.where(pts.ggx[:, 0] > 0, rough ** 4, 0).astype(np.float32)
+    wi = unit(rng, 20000).astype(np.float32)
+    near = rng.random(20000) < 0.5
+    r = pts.mirror + 0.02 * rng.normal(size=(20000, 3))
+    wi[near] = (r / np.linalg.norm(r, axis=1, keepdims=True))[near]
+    g = pts.ggx_lobe & (pts.ggx[:, 0] > 0)
+    t = ggx_table(pts)[g]
+    ci = np.maximum(np.sum(pts.normal[g] * wi[g], 1), 0).astype(np.float32)
+    got = ggx_mg(t, pts.normal[g], pts.wo[g], wi[g, 0].copy(), wi[g, 1].copy(), wi[g, 2].copy(), ci)
+    gg = pts.ggx[g].astype(np.float64)
+    want = cycles_ggx(pts.normal[g], pts.wo[g], wi[g], gg[:, 0], gg[:, 1], gg[:, 2:5], gg[:, 5:8], gg[:, 8:11],
+                      gg[:, 11:14])
+    scale = np.maximum(want, 1e-3 * want.max())
+    assert np.max(np.abs(got - want) / scale) < 1e-2
+    assert (want > 0).mean() > 0.3
 
 
 @pytest.mark.parametrize("rough", [0.2, 0.5, 1.0])

@@ -16,15 +16,20 @@ by the lights, the area light as its stratified samples). Prints, per
 above 1% of the mean), the mean over the plate's pixels and how many
 of them the engine renders black (0) where Cycles does not, and the
 brightest pixel against Cycles' (spikes: an area light's samples
-seen as dots in a sharp lobe). Worker processes are off (the threshold is
-set in this process).
+seen as dots in a sharp lobe), and the render's time (the engine's render
+seconds and this process's CPU seconds: worker processes are off, the
+threshold is set in this process). Glossy Samples are the add-on's default
+(--glossy-samples to change them): a GGX lobe rougher than the threshold
+also takes the glossy bounce (docs/MATERIALS.md, "The glossy bounce").
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
 import sys
+import time
 
 import numpy as np
 
@@ -64,8 +69,10 @@ def _cycles(rough, samples, path):
     return ref
 
 
-def _lightcuts(rough, threshold, out):
+def _lightcuts(rough, threshold, out, glossy_samples=None):
+    """(image (H,W,3), render seconds, CPU seconds) of the engine at ``threshold``."""
     import bpy
+    import lightcuts_addon
     from lightcuts_core import surface
     from tools.bench.cycles_reference import read_rgb
     surface.MIRROR_ROUGHNESS = threshold
@@ -73,12 +80,17 @@ def _lightcuts(rough, threshold, out):
     scene.render.engine = "LIGHTCUTS"
     p = scene.lightcuts
     p.spp, p.light_budget, p.seed, p.use_processes = 1, 4096, 0, False
+    if glossy_samples is not None:
+        p.glossy_samples = glossy_samples
     scene.render.image_settings.file_format = "OPEN_EXR"
     scene.render.image_settings.color_depth = "32"
     scene.view_settings.view_transform = "Standard"
     scene.render.filepath = out
+    cpu0 = time.process_time()
     bpy.ops.render.render(write_still=True)
-    return read_rgb(out)
+    cpu = time.process_time() - cpu0
+    engine = importlib.import_module(lightcuts_addon.__name__ + ".engine")
+    return read_rgb(out), float(engine.LAST_RENDER["times"].render), cpu
 
 
 def main(argv=None):
@@ -87,6 +99,8 @@ def main(argv=None):
     ap.add_argument("--thresholds", type=float, nargs="+", default=[0.0, 0.095, 0.1414])
     ap.add_argument("--samples", type=int, default=1024)
     ap.add_argument("--ref-dir", default="/tmp/lightcuts_mirror_refs")
+    ap.add_argument("--glossy-samples", type=int, default=None,
+                    help="the add-on's Glossy Samples (default: the add-on's default)")
     args = ap.parse_args(argv)
     import bpy
     import lightcuts_addon
@@ -96,11 +110,12 @@ def main(argv=None):
         pass
     os.makedirs(args.ref_dir, exist_ok=True)
     print(f"{'roughness':>9} {'threshold':>9} {'lobe':>7} {'mean':>7} {'bias':>7} {'plate mean':>10} "
-          f"{'plate 0':>7} {'brightest':>9} {'Cycles':>8}", flush=True)
+          f"{'plate 0':>7} {'brightest':>9} {'Cycles':>8} {'render s':>8} {'CPU s':>6}", flush=True)
     for rough in args.roughness:
         ref = _cycles(rough, args.samples, os.path.join(args.ref_dir, f"metal_{rough:g}_{args.samples}.exr"))
         for t in args.thresholds:
-            img = _lightcuts(rough, t, os.path.join(args.ref_dir, f"lc_{rough:g}_{t:g}.exr"))
+            img, seconds, cpu = _lightcuts(rough, t, os.path.join(args.ref_dir, f"lc_{rough:g}_{t:g}.exr"),
+                                           args.glossy_samples)
             y, yr = img @ LUMINANCE, ref @ LUMINANCE
             m = yr > 0.01 * yr.mean()
             rel = np.abs(y[m] - yr[m]) / yr[m]
@@ -109,7 +124,7 @@ def main(argv=None):
             prel = np.abs(y[pm] - yr[pm]) / yr[pm]
             print(f"{rough:9.3g} {t:9.4g} {'mirror' if rough <= t else 'GGX':>7} {100 * rel.mean():6.2f}% "
                   f"{100 * (y[m] - yr[m]).sum() / yr[m].sum():+6.2f}% {100 * prel.mean():9.2f}% "
-                  f"{int(np.sum(y[pm] == 0)):7d} {y.max():9.4g} {yr.max():8.4g}", flush=True)
+                  f"{int(np.sum(y[pm] == 0)):7d} {y.max():9.4g} {yr.max():8.4g} {seconds:8.2f} {cpu:6.2f}", flush=True)
 
 
 _PLATE = {}

@@ -2,7 +2,7 @@
 
     .venv/bin/python tools/bench/bench_specular.py scaling [--width 160 --height 120]
     .venv/bin/python tools/bench/bench_specular.py conference [--scale 25] [--samples 1024]
-        [--ref PATH] [--out PATH]
+        [--ref PATH] [--out PATH] [--mirror-roughness R]
 
 scaling (core only): the benchmark room of 1,000 point lights
 (lightcuts_core.testscenes.room_with_point_lights) with a mirror on the far
@@ -19,7 +19,9 @@ with --samples (cached in --ref), and by the Lightcuts engine at its
 defaults; prints the mean relative luminance error (pixels above 1% of the
 mean), the bias and the 95th percentile. Run it once with the code before
 the specular paths on PYTHONPATH (e.g. an export of the commit before) and
-once after, with the same --ref, to compare.
+once after, with the same --ref, to compare. --mirror-roughness sets
+lightcuts_core.surface.MIRROR_ROUGHNESS in this process (worker processes
+off, so that it holds).
 """
 
 from __future__ import annotations
@@ -144,9 +146,15 @@ def conference(args):
     scene.render.image_settings.color_depth = "32"
     scene.view_settings.view_transform = "Standard"
     scene.render.filepath = args.out
+    if args.mirror_roughness is not None:
+        from lightcuts_core import surface
+        surface.MIRROR_ROUGHNESS = args.mirror_roughness
+        scene.lightcuts.use_processes = False
     t0 = time.perf_counter()
+    cpu0 = time.process_time()
     bpy.ops.render.render(write_still=True)
     dt = time.perf_counter() - t0
+    cpu = time.process_time() - cpu0
     import importlib
     engine = importlib.import_module(lightcuts_addon.__name__ + ".engine")
     record = engine.LAST_RENDER
@@ -155,7 +163,8 @@ def conference(args):
     img = read_rgb(args.out)
     e = _errors(img, ref)
     stats = record.get("stats")
-    print(f"Lightcuts ({os.path.dirname(engine.__file__)}): {dt:.1f} s, mean |rel err| "
+    print(f"Lightcuts ({os.path.dirname(engine.__file__)}): {dt:.1f} s (this process's CPU {cpu:.1f} s), "
+          f"mean |rel err| "
           f"{100 * e['mean_rel_err']:.2f}%, bias {100 * e['bias']:+.2f}%, p95 {100 * e['p95']:.1f}%, "
           f"{e['pixels']} px, secondary points {getattr(stats, 'secondary_points', 'n/a')}", flush=True)
 
@@ -173,6 +182,8 @@ def main(argv=None):
     b.add_argument("--samples", type=int, default=1024)
     b.add_argument("--ref", default="/tmp/lightcuts_bench_conference_ref.exr")
     b.add_argument("--out", default="/tmp/lightcuts_bench_conference.exr")
+    b.add_argument("--mirror-roughness", type=float, default=None,
+                   help="lightcuts_core.surface.MIRROR_ROUGHNESS for this render (worker processes off)")
     args = ap.parse_args(argv)
     {"scaling": scaling, "conference": conference}[args.what](args)
 
