@@ -175,6 +175,14 @@ def _linked(socket):
 
 
 _VALUE_TYPES = {'VALUE', 'INT', 'BOOLEAN'}
+# Glossy / Metallic BSDF distribution -> the GGX lobe with its multiscatter
+# weight (True) or single-scattering (False). Cycles 5.0.1 renders Beckmann
+# and Ashikhmin-Shirley as their own single-scattering lobes (kernel/svm/
+# closure.h: only Multiscatter GGX gets the energy compensation); the engine
+# has no such lobe and renders a single-scattering GGX lobe of their
+# roughness, named in a warning: closer to Cycles than Multiscatter GGX but
+# far from it (tools/bench/bench_glossy_distribution.py, docs/MATERIALS.md).
+MULTISCATTER = {"MULTI_GGX": True, "GGX": False, "BECKMANN": False, "ASHIKHMIN_SHIRLEY": False}
 
 
 class ProgramBuilder:
@@ -350,11 +358,15 @@ class ProgramBuilder:
 
     def _distribution(self, node, **params):
         """The GGX lobe's params: Blender's Multiscatter GGX (the default)
-        or single-scattering GGX; other distributions render as GGX (named)."""
+        or single-scattering GGX; other distributions render as a GGX lobe
+        of their roughness (named), with or without the multiscatter weight
+        as MULTISCATTER says."""
         dist = getattr(node, "distribution", "MULTI_GGX")
+        multi = MULTISCATTER.get(dist, True)
         if dist not in ("MULTI_GGX", "GGX"):
-            self.problems.append(f"distribution '{dist}' of {node.name} is rendered as Multiscatter GGX")
-        return {"multiscatter": dist != "GGX", **params}
+            self.problems.append(f"distribution '{dist}' of {node.name} is not supported (rendered as "
+                                 f"{'Multiscatter GGX' if multi else 'single-scattering GGX'} of its roughness)")
+        return {"multiscatter": multi, **params}
 
     def _n_ShaderNodeBsdfMetallic(self, node, sock, name, feeds):
         fresnel = getattr(node, "fresnel_type", "F82")

@@ -166,6 +166,32 @@ def test_mix_and_add_shader_weights(addon):
     np.testing.assert_allclose(info.emission, [3.0, 1.5, 0.0], rtol=1e-5)
 
 
+@pytest.mark.parametrize("distribution, multiscatter", [("MULTI_GGX", True), ("GGX", False), ("BECKMANN", False),
+                                                      ("ASHIKHMIN_SHIRLEY", False)])
+def test_glossy_distribution_lobe(addon, distribution, multiscatter):
+    """A Glossy BSDF renders as Cycles' GGX lobe of its distribution:
+    Multiscatter GGX with its multiscatter weight, GGX without; Beckmann and
+    Ashikhmin-Shirley (no lobe of their own) as single-scattering GGX, as
+    Cycles renders them without energy compensation, named in a warning."""
+    mat, nt, out = _material(f"Gloss{distribution}")
+    glossy = _node(nt, 'ShaderNodeBsdfGlossy', Color=(0.5, 0.5, 0.5, 1.0), Roughness=0.6)
+    glossy.distribution = distribution
+    nt.links.new(glossy.outputs[0], out.inputs["Surface"])
+    info, warnings = _convert(mat)
+    op = next(op for op in info.program.ops if op.kind == "bsdf_glossy")
+    assert op.params["multiscatter"] is multiscatter
+    # the head-on Fresnel factor of the lobe: its colour, times W > 1 with multiscatter
+    if multiscatter:
+        assert np.all(info.specular > 0.5 * 1.01)
+    else:
+        np.testing.assert_allclose(info.specular, 0.5, rtol=1e-6)
+    named = [w for w in warnings if distribution in w]
+    if distribution in ("MULTI_GGX", "GGX"):
+        assert not named, warnings
+    else:
+        assert any(f"'{mat.name}'" in w and glossy.name in w and "single-scattering GGX" in w for w in named), warnings
+
+
 def test_two_glossy_roughnesses_warn(addon):
     mat, nt, out = _material("TwoLobes")
     mix = _node(nt, 'ShaderNodeMixShader', Fac=0.5)

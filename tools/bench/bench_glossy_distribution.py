@@ -1,0 +1,150 @@
+"""The Glossy BSDF's distributions against Cycles (issue 13: which lobe a
+Blender distribution renders as).
+
+    .venv/bin/python tools/bench/bench_glossy_distribution.py [--roughness 0.3 0.6]
+        [--distributions MULTI_GGX GGX BECKMANN ASHIKHMIN_SHIRLEY] [--samples 1024]
+        [--glossy-samples 32] [--ref-dir /tmp/lightcuts_distribution_refs]
+
+The specular matched scene ``glossy_floor`` (tests/addon/specular_scenes.py:
+a Glossy BSDF floor reflecting a lit red wall, the point light and the area
+light; direct light plus specular and glossy bounces, no diffuse bounce)
+with the floor's distribution and roughness set to each value, rendered by
+Cycles (--samples, pixel-centre sampling, cached in --ref-dir) and by the
+Lightcuts engine (spp 1, --glossy-samples) with the export's two mappings of
+a distribution (addon/export/nodes.MULTISCATTER): "multi" (the GGX lobe
+times its multiscatter weight, Multiscatter GGX as Cycles renders it) and
+"single" (the single-scattering GGX lobe). Prints per (roughness,
+distribution, mapping) the mean relative luminance error and bias over the
+pixels above 1% of the mean, and over the floor's pixels (below the wall's
+foot in the image: the rows under the horizon of the scene's camera, found
+as the rows where the reference's floor is; see _floor_mask).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.normpath(os.path.join(HERE, "..", ".."))
+# (not this folder: its cycles.py would hide Blender's Cycles add-on)
+sys.path[:] = [p for p in sys.path if os.path.abspath(p or ".") != HERE]
+sys.path[:0] = [ROOT, os.path.join(ROOT, "tests", "addon"), os.path.join(ROOT, "tests", "data")]
+
+LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
+
+
+def _scene(rough, distribution):
+    import bpy
+    import specular_scenes
+    scene = specular_scenes.build_scene("glossy_floor")
+    node = next(n for n in bpy.data.materials["GlossyFloor"].node_tree.nodes
+                if n.bl_idname == "ShaderNodeBsdfAnisotropic")
+    node.distribution = distribution
+    node.inputs["Roughness"].default_value = rough
+    return scene
+
+
+def _cycles(rough, distribution, samples, path):
+    import bpy
+    import specular_scenes
+    from tools.bench.cycles_reference import read_rgb, write_rgb
+    if os.path.exists(path):
+        return read_rgb(path)
+    images = []
+    for seed in (1, 2):
+        scene = _scene(rough, distribution)
+        specular_scenes.cycles_settings_specular(scene, samples // 2, seed)
+        scene.render.filepath = path + f".seed{seed}.exr"
+        bpy.ops.render.render(write_still=True)
+        images.append(read_rgb(scene.render.filepath))
+    ref = 0.5 * (images[0] + images[1])
+    write_rgb(path, ref, {"lightcuts:samples": samples})
+    return ref
+
+
+def _lightcuts(rough, distribution, multiscatter, glossy_samples, out):
+    import bpy
+    import lightcuts_addon.export.nodes as nodes
+    from tools.bench.cycles_reference import read_rgb
+    saved = dict(nodes.MULTISCATTER)
+    nodes.MULTISCATTER[distribution] = multiscatter
+    try:
+        scene = _scene(rough, distribution)
+        scene.render.engine = "LIGHTCUTS"
+        p = scene.lightcuts
+        p.spp, p.light_budget, p.seed, p.use_processes = 1, 4096, 0, False
+        p.glossy_samples = glossy_samples
+        scene.render.image_settings.file_format = "OPEN_EXR"
+        scene.render.image_settings.color_depth = "32"
+        scene.view_settings.view_transform = "Standard"
+        scene.render.filepath = out
+        bpy.ops.render.render(write_still=True)
+    finally:
+        nodes.MULTISCATTER.clear()
+        nodes.MULTISCATTER.update(saved)
+    return read_rgb(out)
+
+
+def _floor_mask(rough, distribution):
+    """(H,W) bool: pixels whose camera ray hits the floor (ray-cast)."""
+    import bpy
+    scene = _scene(rough, distribution)
+    cam = scene.camera
+    w, h = scene.render.resolution_x, scene.render.resolution_y
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    tr, br, bl, tl = [cam.matrix_world @ v for v in cam.data.view_frame(scene=scene)]
+    origin = cam.matrix_world.translation
+    mask = np.zeros((h, w), bool)
+    for j in range(h):
+        for i in range(w):
+            u, v = (i + 0.5) / w, (j + 0.5) / h
+            top = tl + (tr - tl) * u
+            bottom = bl + (br - bl) * u
+            p = top + (bottom - top) * v
+            hit, _, _, _, ob, _ = scene.ray_cast(depsgraph, origin, (p - origin).normalized())
+            mask[j, i] = hit and ob is not None and ob.name == "Floor"
+    return mask
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--roughness", type=float, nargs="+", default=[0.3, 0.6])
+    ap.add_argument("--distributions", nargs="+", default=["MULTI_GGX", "GGX", "BECKMANN", "ASHIKHMIN_SHIRLEY"])
+    ap.add_argument("--samples", type=int, default=1024)
+    ap.add_argument("--glossy-samples", type=int, default=32)
+    ap.add_argument("--ref-dir", default="/tmp/lightcuts_distribution_refs")
+    args = ap.parse_args(argv)
+    import lightcuts_addon
+    try:
+        lightcuts_addon.register()
+    except ValueError:
+        pass
+    os.makedirs(args.ref_dir, exist_ok=True)
+    print(f"{'roughness':>9} {'distribution':>17} {'mapping':>7} {'mean':>7} {'bias':>7} "
+          f"{'floor mean':>10} {'floor bias':>10}", flush=True)
+    floor = None
+    for rough in args.roughness:
+        for dist in args.distributions:
+            ref = _cycles(rough, dist, args.samples,
+                          os.path.join(args.ref_dir, f"floor_{dist}_{rough:g}_{args.samples}.exr"))
+            if floor is None:
+                floor = _floor_mask(rough, dist)
+            for multi in (True, False):
+                img = _lightcuts(rough, dist, multi, args.glossy_samples,
+                                 os.path.join(args.ref_dir, f"lc_{dist}_{rough:g}_{int(multi)}.exr"))
+                y, yr = img @ LUMINANCE, ref @ LUMINANCE
+                m = yr > 0.01 * yr.mean()
+                f = m & floor
+                rel = np.abs(y[m] - yr[m]) / yr[m]
+                frel = np.abs(y[f] - yr[f]) / yr[f]
+                print(f"{rough:9.3g} {dist:>17} {'multi' if multi else 'single':>7} {100 * rel.mean():6.2f}% "
+                      f"{100 * (y[m] - yr[m]).sum() / yr[m].sum():+6.2f}% {100 * frel.mean():9.2f}% "
+                      f"{100 * (y[f] - yr[f]).sum() / yr[f].sum():+9.2f}%", flush=True)
+
+
+if __name__ == "__main__":
+    main()
