@@ -18,7 +18,9 @@ multiply the M*G of each such oriented light y for a shaded point x
 
   exactly wherever both cones are above x's horizon (always on a plane
   farther than r from c); the sphere's oriented lights keep its soft
-  shadows (the sphere's silhouette, asin(r/d) instead of atan(r/d)). With
+  shadows (the sphere's silhouette, asin(r/d) instead of atan(r/d):
+  invisible at r/d = 1/4, 5-9% in the penumbra pixels at r/d ~ 1/2,
+  tools/bench/bench_soft_falloff.py, docs/MATERIALS.md). With
   y = c + r n_y and cos_l = dot(n_y, x - y) / |x - y| (the emitter cosine):
   d^2 = |y - x|^2 + 2 r |y - x| cos_l + r^2.
 - a spot's cone (``sphere_spot_cos_half`` >= -1): Cycles attenuates each
