@@ -912,7 +912,9 @@ def _principled(ctx, args, p):
       by 2 s (0.5: unchanged) and the IOR follows, eta = (1 + sqrt F0) / (1 -
       sqrt F0); Fresnel mix(F0 T, 1, (F_d(c, eta) - F0) / (1 - F0)) (T the
       Specular Tint); F_ss the same remap of Kulla & Conty's mean F_d.
-    - each lobe times its multiscatter weight W(mu_o) (microfacet.multiscatter_weight).
+    - each lobe times its multiscatter weight W(mu_o) (microfacet.multiscatter_weight)
+      unless params "multiscatter" is False (the node's GGX distribution:
+      Cycles' is_multiggx false, W = 1 and the layer's albedo without it).
     - the diffuse base under the dielectric layer: weight w (1 - max_c
       A_c), A = E(mu_o) W mix(F0 T, 1, s(mu_o)) the layer's albedo at the
       view (Cycles' closure_layering_weight of bsdf_albedo; s the remap's
@@ -928,6 +930,7 @@ def _principled(ctx, args, p):
     tint = np.clip(_v(args[7], n), 0, None)
     trans = np.clip(_f(args[8], n), 0, 1)
     emission = _v(args[9], n) * np.maximum(_f(args[10], n), 0)[:, None]
+    multi = bool(p.get("multiscatter", True))
     b = Bundle.zeros(n)
     b.transparent = np.repeat((1 - alpha)[:, None], 3, axis=1)
     b.emission = alpha[:, None] * emission
@@ -940,7 +943,7 @@ def _principled(ctx, args, p):
     if np.any(wm > 0):
         e82 = microfacet.f82_tint_b(clamped, np.minimum(tint, 1))
         fss = np.clip(clamped + (1 - clamped) / 21 - e82 / 126, 0, 1)
-        w3 = wm[:, None] * microfacet.multiscatter_weight(rough, mu, fss)
+        w3 = wm[:, None] * (microfacet.multiscatter_weight(rough, mu, fss) if multi else np.ones((n, 3)))
         b.add_ggx(w3 * clamped, w3 * (1 - clamped), zero, rough, np.full(n, 1.5), normal, w3 * e82)
     w = alpha * (1 - metallic)
     b.add_dielectric((w * trans)[:, None] * np.sqrt(clamped), np.repeat((w * trans)[:, None], 3, axis=1),
@@ -959,7 +962,7 @@ def _principled(ctx, args, p):
     aa = f0t - cc * f0r[:, None]
     s_ss = np.clip((microfacet.dielectric_fss(eta) - f0r) / np.maximum(1 - f0r, 1e-6), 0, 1)
     fss = f0t + (1 - f0t) * s_ss[:, None]
-    wd = microfacet.multiscatter_weight(rough, mu, fss)    # (P,3)
+    wd = microfacet.multiscatter_weight(rough, mu, fss) if multi else np.ones((n, 3))    # (P,3)
     lw = (w * layer)[:, None] * wd
     b.add_ggx(lw * aa, zero, lw * cc, rough, eta, normal)
     # layering: the diffuse base gets w (1 - max_c albedo_c)

@@ -41,7 +41,9 @@ Per closure (Cycles 5.0, intern/cycles/kernel/svm/closure.h):
   Fresnel remapped to start at F0 T, weight w = (1-m)(1-t); the diffuse
   base ``rho_d += w B (1 - A)``, A the layer's albedo at the view as
   Cycles' closure_layering_weight takes it (shader_nodes._principled).
-  Emission is not attenuated by metallic or transmission.
+  Emission is not attenuated by metallic or transmission. The node's
+  distribution: Multiscatter GGX (lobes times their multiscatter weight)
+  or GGX (without it), as Cycles' is_multiggx.
 - Diffuse BSDF: ``rho_d += Color`` (roughness / Oren-Nayar ignored).
   Glossy BSDF: a GGX lobe of constant Fresnel Color; Metallic BSDF: of
   F82-tint Fresnel (Base Color, Edge Tint); Multiscatter GGX or GGX as the

@@ -333,7 +333,9 @@ class ProgramBuilder:
             self.input(node, "IOR", f), self.input(node, "Alpha", f), self._normal_in(node),
             self.input(node, "Specular IOR Level", f), self.input(node, "Specular Tint", v),
             self.input(node, "Transmission Weight", f), self.input(node, "Emission Color", v),
-            self.input(node, "Emission Strength", f)])
+            self.input(node, "Emission Strength", f)],
+            # the node's distribution: Multiscatter GGX (default) or GGX (no multiscatter weight)
+            {"multiscatter": getattr(node, "distribution", "MULTI_GGX") != "GGX"})
 
     def _normal_in(self, node):
         s = node.inputs.get("Normal")

@@ -192,6 +192,27 @@ def test_glossy_distribution_lobe(addon, distribution, multiscatter):
         assert any(f"'{mat.name}'" in w and glossy.name in w and "single-scattering GGX" in w for w in named), warnings
 
 
+@pytest.mark.parametrize("distribution", ["MULTI_GGX", "GGX"])
+def test_principled_distribution_lobe(addon, distribution):
+    """The Principled BSDF's distribution as Cycles 5.0.1 renders it
+    (svm/closure.h, is_multiggx): Multiscatter GGX's lobes carry their
+    multiscatter weight, GGX's do not (the metal's head-on Fresnel F0 then
+    exactly its base colour)."""
+    mat, nt, out = _material(f"Principled{distribution}")
+    node = _node(nt, 'ShaderNodeBsdfPrincipled', **{"Base Color": (0.5, 0.5, 0.5, 1.0), "Metallic": 1.0,
+                                                    "Roughness": 0.6})
+    node.distribution = distribution
+    nt.links.new(node.outputs[0], out.inputs["Surface"])
+    info, warnings = _convert(mat)
+    op = next(op for op in info.program.ops if op.kind == "principled")
+    assert op.params.get("multiscatter", True) is (distribution == "MULTI_GGX")
+    if distribution == "MULTI_GGX":
+        assert np.all(info.specular > 0.5 * 1.01)
+    else:
+        np.testing.assert_allclose(info.specular, 0.5, rtol=1e-5)
+    assert not [w for w in warnings if "distribution" in w], warnings
+
+
 def test_two_glossy_roughnesses_warn(addon):
     mat, nt, out = _material("TwoLobes")
     mix = _node(nt, 'ShaderNodeMixShader', Fac=0.5)

@@ -4,6 +4,8 @@ Blender distribution renders as).
     .venv/bin/python tools/bench/bench_glossy_distribution.py [--roughness 0.3 0.6]
         [--distributions MULTI_GGX GGX BECKMANN ASHIKHMIN_SHIRLEY] [--samples 1024]
         [--glossy-samples 32] [--ref-dir /tmp/lightcuts_distribution_refs]
+    .venv/bin/python tools/bench/bench_glossy_distribution.py --principled [--metallic 1]
+        --distributions MULTI_GGX GGX
 
 The specular matched scene ``glossy_floor`` (tests/addon/specular_scenes.py:
 a Glossy BSDF floor reflecting a lit red wall, the point light and the area
@@ -18,6 +20,11 @@ distribution, mapping) the mean relative luminance error and bias over the
 pixels above 1% of the mean, and over the floor's pixels (below the wall's
 foot in the image: the rows under the horizon of the scene's camera, found
 as the rows where the reference's floor is; see _floor_mask).
+
+--principled: the floor a Principled BSDF instead (Base Color 0.8, Metallic
+--metallic) of each distribution (MULTI_GGX, GGX); "multi" / "single" then
+force the engine's Principled lobes with / without their multiscatter
+weight (shader_nodes' "principled" op's params), whatever the node says.
 """
 
 from __future__ import annotations
@@ -37,12 +44,22 @@ sys.path[:0] = [ROOT, os.path.join(ROOT, "tests", "addon"), os.path.join(ROOT, "
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 
 
+PRINCIPLED = {}   # {"metallic": m} with --principled
+
+
 def _scene(rough, distribution):
     import bpy
     import specular_scenes
     scene = specular_scenes.build_scene("glossy_floor")
-    node = next(n for n in bpy.data.materials["GlossyFloor"].node_tree.nodes
-                if n.bl_idname == "ShaderNodeBsdfAnisotropic")
+    nt = bpy.data.materials["GlossyFloor"].node_tree
+    node = next(n for n in nt.nodes if n.bl_idname == "ShaderNodeBsdfAnisotropic")
+    if PRINCIPLED:
+        out = next(n for n in nt.nodes if n.bl_idname == "ShaderNodeOutputMaterial")
+        nt.nodes.remove(node)
+        node = nt.nodes.new("ShaderNodeBsdfPrincipled")
+        node.inputs["Base Color"].default_value = (0.8, 0.8, 0.8, 1.0)
+        node.inputs["Metallic"].default_value = PRINCIPLED["metallic"]
+        nt.links.new(node.outputs[0], out.inputs["Surface"])
     node.distribution = distribution
     node.inputs["Roughness"].default_value = rough
     return scene
@@ -70,8 +87,15 @@ def _lightcuts(rough, distribution, multiscatter, glossy_samples, out):
     import bpy
     import lightcuts_addon.export.nodes as nodes
     from tools.bench.cycles_reference import read_rgb
+    from lightcuts_core import shader_nodes
     saved = dict(nodes.MULTISCATTER)
-    nodes.MULTISCATTER[distribution] = multiscatter
+    principled = shader_nodes.OPS["principled"]
+    if PRINCIPLED:
+        def forced(ctx, args, p, fn=principled.fn):
+            return fn(ctx, args, {**p, "multiscatter": multiscatter})
+        shader_nodes.OPS["principled"] = shader_nodes.OpDef(forced, principled.n_out)
+    else:
+        nodes.MULTISCATTER[distribution] = multiscatter
     try:
         scene = _scene(rough, distribution)
         scene.render.engine = "LIGHTCUTS"
@@ -86,6 +110,7 @@ def _lightcuts(rough, distribution, multiscatter, glossy_samples, out):
     finally:
         nodes.MULTISCATTER.clear()
         nodes.MULTISCATTER.update(saved)
+        shader_nodes.OPS["principled"] = principled
     return read_rgb(out)
 
 
@@ -117,7 +142,11 @@ def main(argv=None):
     ap.add_argument("--samples", type=int, default=1024)
     ap.add_argument("--glossy-samples", type=int, default=32)
     ap.add_argument("--ref-dir", default="/tmp/lightcuts_distribution_refs")
+    ap.add_argument("--principled", action="store_true")
+    ap.add_argument("--metallic", type=float, default=1.0)
     args = ap.parse_args(argv)
+    if args.principled:
+        PRINCIPLED["metallic"] = args.metallic
     import lightcuts_addon
     try:
         lightcuts_addon.register()
@@ -129,19 +158,21 @@ def main(argv=None):
     floor = None
     for rough in args.roughness:
         for dist in args.distributions:
+            tag = f"principled{args.metallic:g}_" if args.principled else ""
             ref = _cycles(rough, dist, args.samples,
-                          os.path.join(args.ref_dir, f"floor_{dist}_{rough:g}_{args.samples}.exr"))
+                          os.path.join(args.ref_dir, f"floor_{tag}{dist}_{rough:g}_{args.samples}.exr"))
             if floor is None:
                 floor = _floor_mask(rough, dist)
             for multi in (True, False):
                 img = _lightcuts(rough, dist, multi, args.glossy_samples,
-                                 os.path.join(args.ref_dir, f"lc_{dist}_{rough:g}_{int(multi)}.exr"))
+                                 os.path.join(args.ref_dir, f"lc_{tag}{dist}_{rough:g}_{multi}.exr"))
                 y, yr = img @ LUMINANCE, ref @ LUMINANCE
                 m = yr > 0.01 * yr.mean()
                 f = m & floor
                 rel = np.abs(y[m] - yr[m]) / yr[m]
                 frel = np.abs(y[f] - yr[f]) / yr[f]
-                print(f"{rough:9.3g} {dist:>17} {'multi' if multi else 'single':>7} {100 * rel.mean():6.2f}% "
+                mapping = "multi" if multi else "single"
+                print(f"{rough:9.3g} {dist:>17} {mapping:>7} {100 * rel.mean():6.2f}% "
                       f"{100 * (y[m] - yr[m]).sum() / yr[m].sum():+6.2f}% {100 * frel.mean():9.2f}% "
                       f"{100 * (y[f] - yr[f]).sum() / yr[f].sum():+9.2f}%", flush=True)
 
