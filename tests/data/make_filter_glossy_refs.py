@@ -1,0 +1,59 @@
+"""Render the converged Cycles references of the Filter Glossy matched scene
+(tests/addon/filter_glossy_scenes.py; run once).
+
+    .venv/bin/python tests/data/make_filter_glossy_refs.py [--samples N]
+
+As make_specular_refs.py: per Filter Glossy value (filter_glossy_scenes.
+BLUR_VALUES: 1, Cycles' default, and 0, off) two Cycles renders with seeds
+1 and 2, N/2 samples each (filter_glossy_scenes.cycles_settings: direct
+light plus specular bounces, no diffuse bounces, pixel-centre Gaussian
+0.01 px filter), averaged and written as
+tests/data/cycles_filter_glossy_<value>.exr with the noise estimate in its
+header.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path[:0] = [os.path.join(HERE, "..", ".."), os.path.join(HERE, "..", "addon"), HERE]  # (run as a script)
+
+import bpy  # noqa: E402
+
+import filter_glossy_scenes  # noqa: E402
+import make_cycles_refs  # noqa: E402
+from tools.bench.cycles_reference import read_rgb  # noqa: E402
+
+DEFAULT_SAMPLES = 4096
+
+
+def reference_name(blur: float) -> str:
+    return f"cycles_filter_glossy_{blur:g}.exr"
+
+
+def render_cycles(blur, samples, seed, tmpdir):
+    scene = filter_glossy_scenes.build_scene(blur)
+    filter_glossy_scenes.cycles_settings(scene, samples, seed)
+    path = os.path.join(tmpdir, f"filter_glossy_{blur:g}_{seed}.exr")
+    scene.render.filepath = path
+    bpy.ops.render.render(write_still=True)
+    return read_rgb(path)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--samples", type=int, default=DEFAULT_SAMPLES, help="total samples (split over two seeds)")
+    ap.add_argument("--out", default=HERE)
+    args = ap.parse_args(argv)
+    with tempfile.TemporaryDirectory() as tmp:
+        for blur in filter_glossy_scenes.BLUR_VALUES:
+            make_cycles_refs.converge(lambda n, seed: render_cycles(blur, n, seed, tmp), f"filter_glossy_{blur:g}",
+                                      args.samples, os.path.join(args.out, reference_name(blur)))
+
+
+if __name__ == "__main__":
+    main()
