@@ -45,7 +45,7 @@ def render_command(args) -> int:
             print(f"error: {exc}", file=sys.stderr)
             return 2
     settings = RenderSettings(error=args.error, max_cut=args.max_cut, spp=args.spp, error_floor=args.error_floor,
-                              glossy_samples=args.glossy_samples,
+                              glossy_samples=args.glossy_samples, blur_glossy=args.blur_glossy,
                               threads=args.threads, processes=args.processes, seed=args.seed,
                               reference=args.reference,
                               block_cuts=args.block_cuts,
@@ -116,6 +116,9 @@ def main(argv=None) -> int:
     r.add_argument("--glossy-samples", type=argument_type("glossy_samples"), default=S.default("glossy_samples"),
                    help="reflection rays per rough glossy lobe at a path's first glossy bounce "
                         "(default %(default)s; 0: the lobes are lit by the lights alone)")
+    r.add_argument("--blur-glossy", type=argument_type("blur_glossy"), default=S.default("blur_glossy"),
+                   help="Cycles' Filter Glossy: blurs the glossy lobes the glossy bounce reaches "
+                        "(default %(default)s, Cycles'; 0: off)")
     r.add_argument("--reference", action="store_true", help="exact render: every light, every shadow ray")
     r.add_argument("--block-cuts", action=argparse.BooleanOptionalAction, default=S.default("block_cuts"),
                    help="coherent block cuts (De Bodt & Dutre 2008, sec. 3.2) instead of a cut per shading "

@@ -150,3 +150,22 @@ def test_blur_glossy_is_validated():
         PathLimits(blur_glossy=float("nan")).validate()
     assert RenderSettings.default("blur_glossy") == 1.0 == PathLimits().blur_glossy
     assert RenderSettings(blur_glossy=2.0).path_limits().blur_glossy == 2.0
+
+
+def test_core_command_line_passes_blur_glossy(tmp_path, monkeypatch):
+    """--blur-glossy reaches the render's settings (default Cycles' 1);
+    a negative value is a usage error."""
+    from lightcuts_core import cli, testscenes
+    from lightcuts_core.scene import save_scene
+    path = tmp_path / "tiny.npz"
+    save_scene(str(path), testscenes.tiny_scene(12, 9))
+    seen = []
+    real = cli.Renderer.render
+    monkeypatch.setattr(cli.Renderer, "render", lambda self, st, **kw: (seen.append(st), real(self, st, **kw))[1])
+    base = ["render", str(path), "--quiet", "--threads", "1", "--no-visibility-grid"]
+    assert cli.main(base + ["-o", str(tmp_path / "a.exr")]) == 0
+    assert cli.main(base + ["-o", str(tmp_path / "b.exr"), "--blur-glossy", "0"]) == 0
+    assert seen[0].blur_glossy == 1.0 and seen[1].blur_glossy == 0.0
+    with pytest.raises(SystemExit) as refused:
+        cli.main(base + ["-o", str(tmp_path / "c.exr"), "--blur-glossy", "-1"])
+    assert refused.value.code == 2
