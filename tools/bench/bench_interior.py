@@ -155,6 +155,7 @@ def load(width, height):
     scene.render.use_border = False
     scene.cycles.diffuse_bounces = 0
     scene.cycles.volume_bounces = 0
+    scene.cycles.blur_glossy = 0.0   # (Filter Glossy off in both, as the reference's cycles_settings_specular)
     scene.render.image_settings.file_format = "OPEN_EXR"
     scene.render.image_settings.color_depth = "32"
     scene.view_settings.view_transform = "Standard"
