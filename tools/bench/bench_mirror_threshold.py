@@ -2,6 +2,7 @@
 
     .venv/bin/python tools/bench/bench_mirror_threshold.py [--roughness 0.02 0.05 ...]
         [--thresholds 0 0.095 0.1414] [--samples 1024] [--ref-dir /tmp/lightcuts_mirror_refs]
+        [--panel-scale 1] [--glossy-samples N]
 
 The specular matched scene ``metal`` (tests/addon/specular_scenes.py: a
 Principled metal plate reflecting the area light, the point light and the
@@ -42,12 +43,19 @@ sys.path[:0] = [ROOT, os.path.join(ROOT, "tests", "addon"), os.path.join(ROOT, "
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 
 
+PANEL = {}   # {"scale": s}: the area light's sides times s (--panel-scale), its power the same
+
+
 def _scene(rough):
     import bpy
     import specular_scenes
     scene = specular_scenes.build_scene("metal")
     node = next(n for n in bpy.data.materials["Metal"].node_tree.nodes if n.bl_idname == "ShaderNodeBsdfPrincipled")
     node.inputs["Roughness"].default_value = rough
+    if PANEL:
+        panel = bpy.data.objects["Panel"].data
+        panel.size *= PANEL["scale"]
+        panel.size_y *= PANEL["scale"]
     return scene
 
 
@@ -99,6 +107,8 @@ def main(argv=None):
     ap.add_argument("--thresholds", type=float, nargs="+", default=[0.0, 0.095, 0.1414])
     ap.add_argument("--samples", type=int, default=1024)
     ap.add_argument("--ref-dir", default="/tmp/lightcuts_mirror_refs")
+    ap.add_argument("--panel-scale", type=float, default=1.0,
+                    help="the area light's sides times this (a smaller light: sharper spikes)")
     ap.add_argument("--glossy-samples", type=int, default=None,
                     help="the add-on's Glossy Samples (default: the add-on's default)")
     args = ap.parse_args(argv)
@@ -109,12 +119,16 @@ def main(argv=None):
     except ValueError:
         pass
     os.makedirs(args.ref_dir, exist_ok=True)
+    tag = ""
+    if args.panel_scale != 1.0:
+        PANEL["scale"] = args.panel_scale
+        tag = f"panel{args.panel_scale:g}_"
     print(f"{'roughness':>9} {'threshold':>9} {'lobe':>7} {'mean':>7} {'bias':>7} {'plate mean':>10} "
           f"{'plate 0':>7} {'brightest':>9} {'Cycles':>8} {'render s':>8} {'CPU s':>6}", flush=True)
     for rough in args.roughness:
-        ref = _cycles(rough, args.samples, os.path.join(args.ref_dir, f"metal_{rough:g}_{args.samples}.exr"))
+        ref = _cycles(rough, args.samples, os.path.join(args.ref_dir, f"metal_{tag}{rough:g}_{args.samples}.exr"))
         for t in args.thresholds:
-            img, seconds, cpu = _lightcuts(rough, t, os.path.join(args.ref_dir, f"lc_{rough:g}_{t:g}.exr"),
+            img, seconds, cpu = _lightcuts(rough, t, os.path.join(args.ref_dir, f"lc_{tag}{rough:g}_{t:g}.exr"),
                                            args.glossy_samples)
             y, yr = img @ LUMINANCE, ref @ LUMINANCE
             m = yr > 0.01 * yr.mean()
