@@ -619,11 +619,12 @@ class Renderer:
 
     def frame_visibility(self, setup: LightSetup, points, xy, settings: "RenderSettings", cancel=None):
         """The adaptive visibility grid of one frame (visgrid_frame.py):
-        (grid or None, stats). points: the frame's ShadingPoints (or
+        (grid or None, stats, PilotShading or None: the pilot's points,
+        shaded for the image). points: the frame's ShadingPoints (or
         _PointRows of them), xy their pixels: xy[index] (K,2) for the points
         index (K,) (an array or _PointPixels). Built on the direct lights
         (the VPL tree's nodes are never invisible, as with the whole grid)."""
-        from .visgrid_frame import frame_grid
+        from .visgrid_frame import frame_grid_shaded
         direct = self._setups[None]
         if setup is not direct and not _extends(setup.forest, direct.forest):
             direct = setup
@@ -644,8 +645,19 @@ class Renderer:
                                                 run(index[a:a + POINT_CHUNK]))
                                                for a in range(0, len(index), POINT_CHUNK)])   # (a loop per run)
 
-        return frame_grid(direct.scene, direct.forest, self.tracer, points, shade,
-                          cache_dir=settings.visibility_cache_dir, cancel=cancel, seed=settings.seed)
+        blocks = None                   # (the block of points rows: their pixels' block_size square)
+        if refiner.name == "block":
+            side = 1 << max(0, int(np.ceil(np.log2(max(settings.block_size, 1)))))
+
+            def blocks(rows):
+                p = xy[rows]
+                return (p[:, 1] // side) * (self.scene.width // side + 1) + p[:, 0] // side
+        grid, stats, shaded = frame_grid_shaded(direct.scene, direct.forest, self.tracer, points, shade,
+                                                cache_dir=settings.visibility_cache_dir, cancel=cancel,
+                                                seed=settings.seed, blocks=blocks)
+        if blocks is not None and settings.tile_size % side:
+            shaded = None               # (a tile's blocks are not the pilot's)
+        return grid, stats, shaded
 
     def _clamped_energy(self, setup: LightSetup, points, rows=None) -> float:
         """Fraction of the VPLs' light that the clamp removes, measured at
@@ -884,6 +896,7 @@ class Renderer:
             with timer("error_floor"):
                 settings, floor_white = self.frame_error_floor(setup, points, settings)
         frame_grid_stats = None
+        pilot_shading = None  # (visgrid_frame.PilotShading: points the tiles skip)
         if (settings.visibility_grid and settings.visibility_grid_adaptive and not settings.reference
                 and not grid_limit(self.scene)):
             try:
@@ -893,9 +906,18 @@ class Renderer:
                         prim_points, prim_xy = points, pixels_of
                     else:
                         prim_points, prim_xy = _PointRows(points, prim), pixels_of.of_rows(prim)
-                    visibility, frame_grid_stats = self.frame_visibility(setup, prim_points, prim_xy,
-                                                                         settings, cancel)
+                    visibility, frame_grid_stats, pilot_shading = self.frame_visibility(
+                        setup, prim_points, prim_xy, settings, cancel)
                     del prim_points, prim_xy
+                    if full_visibility is not None:
+                        pilot_shading = None    # (the pilot shades without the lower bounds)
+                    elif pilot_shading is not None and prim is not None:
+                        # (rows of the frame's points; not the points of samples
+                        # with secondary points, whose cuts refine against them)
+                        pilot_shading.index = prim[pilot_shading.index]
+                        secondary = np.unique(point_sample[~paths.primary])
+                        pilot_shading = pilot_shading.restricted(
+                            ~np.isin(point_sample[pilot_shading.index], secondary))
             except Cancelled:
                 return self._cancelled_result(t_start)
 
@@ -906,6 +928,8 @@ class Renderer:
 
         def tile_task(i):
             idx = frame.tile_points(i)
+            if pilot_shading is not None:
+                idx = pilot_shading.remaining(idx)
             return _workers.TileTask(points.take(idx), pixels_of[idx], point_sample[idx])
 
         def shade(i):
@@ -928,6 +952,8 @@ class Renderer:
 
         def tile_done(i, res):
             nonlocal done
+            if pilot_shading is not None:
+                res = pilot_shading.spliced(frame.tile_points(i), res)
             tile = frame.add_tile(i, res, times)
             done += 1
             if progress is not None:

@@ -22,14 +22,19 @@ of every benchmark scene. Here the frame decides:
    to random lights on its side, against the opaque surfaces the grid's
    rays see; when fewer than PROBE_MIN_BLOCKED are blocked the grid could
    hardly mark anything and the pilot stops there, before shading (its
-   blocked_fraction is the probe's).
-   Otherwise they are shaded
-   with the render's own settings without the grid, counting the shadow
-   rays and how many were blocked. The grid can only save refinements
-   below blocked rays: when fewer than MIN_BLOCKED_FRACTION of them are
-   blocked, no cell is built (the default cube: 0 blocked). Otherwise the
-   pilot cells are built (``cost``) and shaded again with them (unless
-   they hold no mark at all). Both sides are counted work, not timings, so that the same
+   blocked_fraction is the probe's). Otherwise the pilot cells are built
+   (``cost``) and their points shaded with them, with the render's own
+   settings, whole blocks at a time: those cuts are the image's (the
+   tiles skip the pilot's whole blocks, PilotShading), so the pilot's own
+   shading costs nothing. Where a lookup of the grid answered "invisible"
+   the points of the blocks touching the marked cells are shaded again
+   without the grid, for the saving; where none did, the cuts with the
+   grid are plain Lightcuts' cuts and the saving is 0 with no second
+   shading (the OBJ conference: 51% of its rays blocked, marks in 2 of its
+   11 pilot cells that its cuts never reach). The grid can only save
+   refinements below blocked rays: when fewer than MIN_BLOCKED_FRACTION of
+   the (plain) shadow rays are blocked, the saving is 0. Both sides are
+   counted work, not timings, so that the same
    scene and view build the same cells on every machine and every run
    (a timed decision gave a farm's machines different cells, cut sizes
    and, in principle, images): ``cost`` is the shadow rays the build
@@ -51,10 +56,20 @@ The pilot runs before the tiles, alone. With ``RenderSettings(visibility_grid_ad
 whole grid is built instead (``VisibilityGrid.load_or_build``), for
 animations where the scene stays and the camera moves.
 
-Cache file: ``visgrid-frame-<key>.npz`` in the grid's cache folder, key as
-``VisibilityGrid.cache_key`` (geometry, lights, forest, build parameters;
-never the camera) with its own tag: the built cells and their marks, the
-cells tried (built or found without surface) and the pilot's figures.
+Cache file: ``visgrid-frame3-<family>.npz`` in the grid's cache folder,
+one per scene family (_family_key: the grid's geometry and build
+parameters, the light trees' kinds and sets; never the camera): the built
+cells and their marks, each with its key (visgrid_keys.py: the surface in
+the cell, the lights and the opaque surfaces its marks depend on), the
+cells tried (built or found without surface) with their surface keys,
+the pilot's figures, and the scene state it was written for
+(``VisibilityGrid.cache_key``: geometry, lights, forest, occluders, build
+parameters). The same state: used as stored. An edit (a light moved, a
+triangle added): the cells whose key still matches are reused, their
+marks moved onto the new light forest's nodes of the same lights; the
+others are built again first (they paid before); the pilot's figures are
+kept for an edit of at most PILOT_KEEP_CHANGE of the lights and of the
+tried cells' surfaces, else a new pilot runs.
 """
 
 from __future__ import annotations
@@ -67,9 +82,13 @@ import time
 import numpy as np
 
 from . import cache as _cache
-from .visgrid import CACHE_PREFIX, VisibilityGrid, cell_counts, grid_geometry, merged, points_in_cells
+from .visgrid import (CACHE_PREFIX, CACHE_TAG, VisibilityGrid, _deepest_tested, _forest_lights, _resolve_params,
+                      _tri_cache, _tri_cell_ranges, cell_counts, flat_cell_ids, grid_geometry, grid_occluders, merged,
+                      points_in_cells)
+from .visgrid_keys import CellKeys
 
-FRAME_FORMAT = 2            # 2: cost and saving in build rays (1: CPU seconds)
+FRAME_FORMAT = 3            # 3: one entry per scene family, keys per cell (2: per state; 1: CPU seconds)
+PILOT_KEEP_CHANGE = 0.1     # an edit changing at most this share of the lights and of the tried cells' surface keeps the pilot
 PILOT_FRACTION = 0.01       # of the frame's shading points, in whole cells
 PILOT_MIN_POINTS = 256
 PILOT_MIN_CELLS = 8
@@ -114,7 +133,11 @@ class PilotFigures:
 class FrameGridStats:
     """What the adaptive grid did for one frame: cells_needed (cells holding
     the frame's shading points), cells_cached (of those, found in the
-    cache), cells_built (built by this render, the pilot's included),
+    cache), cells_reused / cells_dropped (an entry of an earlier scene
+    state, after an edit: its built cells whose key still matches, kept,
+    and the others, built again where they pay; visgrid_keys.py),
+    points_reused (the pilot's points whose cuts are the image's,
+    PilotShading), cells_built (built by this render, the pilot's included),
     cells_in_grid (in the grid used), from_cache (the pilot's figures came
     from the cache), pilot (PilotFigures or None), seconds (process CPU of
     the whole step), warnings (what went wrong with the cache)."""
@@ -124,6 +147,9 @@ class FrameGridStats:
     cells_built: int = 0
     cells_in_grid: int = 0
     from_cache: bool = False
+    cells_reused: int = 0
+    cells_dropped: int = 0
+    points_reused: int = 0
     pilot: PilotFigures | None = None
     seconds: float = 0.0
     warnings: list = dataclasses.field(default_factory=list)
@@ -147,49 +173,284 @@ class _CountingTracer:
         return getattr(self._tracer, name)
 
 
+class _CountingGrid:
+    """A VisibilityGrid that counts the (point or block, node) lookups it
+    answers "invisible" (invisible_hits). None at all: every bound of the
+    refinement was the plain one, so its cuts are plain Lightcuts' cuts."""
+
+    def __init__(self, grid):
+        self._grid = grid
+        self.invisible_hits = 0
+
+    def invisible(self, cell, node):
+        out = self._grid.invisible(cell, node)
+        self.invisible_hits += int(np.count_nonzero(out))
+        return out
+
+    def __getattr__(self, name):
+        return getattr(self._grid, name)
+
+
+@dataclasses.dataclass
+class PilotShading:
+    """The pilot's shading, reused in the image: index (Q,) int64 sorted,
+    rows of the frame's points it shaded (with the pilot cells' grid, the
+    grid the tiles use for them); result, their CutResult (Q,).
+
+    The tiles skip these points and take these results (remaining,
+    spliced). A cold render then differs from a warm one only there: the
+    pilot's blocks are formed among its own points (a tile's among the
+    tile's), both plain Lightcuts cuts under the same error criterion, so
+    each pixel stays within its cut's error bound against the exact
+    reference (tests/core/test_visgrid_frame.py)."""
+
+    index: np.ndarray
+    result: object
+
+    def restricted(self, keep: np.ndarray) -> "PilotShading | None":
+        """Only the rows keep (Q,) bool; None when none is kept."""
+        from .refiners import merge_results
+        rows = np.flatnonzero(keep)
+        if rows.size == 0:
+            return None
+        part = merge_results(rows.size, (np.arange(rows.size), _rows(self.result, rows)))
+        return PilotShading(self.index[rows], part)
+
+    def remaining(self, idx: np.ndarray) -> np.ndarray:
+        """The points of idx (T,) (a tile's, sorted) that the pilot did not shade."""
+        return idx[~_sorted_isin(idx, self.index)]
+
+    def spliced(self, idx: np.ndarray, res):
+        """The CutResult of the points idx (T,) (a tile's, sorted) from res,
+        the tile's CutResult of remaining(idx), and the pilot's rows; the
+        pilot's phase times are the preprocess's, not the tile's."""
+        from .cuts import CutStats
+        from .refiners import merge_results
+        mine = _sorted_isin(idx, self.index)
+        if not mine.any():
+            return res
+        rows = np.searchsorted(self.index, idx[mine])
+        pilot = dataclasses.replace(_rows(self.result, rows), stats=CutStats())
+        return merge_results(idx.size, (np.flatnonzero(~mine), res), (np.flatnonzero(mine), pilot))
+
+
+def _sorted_isin(a: np.ndarray, sorted_b: np.ndarray) -> np.ndarray:
+    """(A,) bool: a's elements found in sorted_b (B,)."""
+    if sorted_b.size == 0:
+        return np.zeros(a.shape, bool)
+    k = np.minimum(np.searchsorted(sorted_b, a), sorted_b.size - 1)
+    return sorted_b[k] == a
+
+
+def _rows(res, rows):
+    """The CutResult res restricted to rows (R,)."""
+    def take(a):
+        return None if a is None else np.asarray(a)[rows]
+    return dataclasses.replace(res, radiance=take(res.radiance), cut_size=take(res.cut_size),
+                               shadow_rays=take(res.shadow_rays), error_bound=take(res.error_bound),
+                               indirect=take(res.indirect), block_size=take(res.block_size),
+                               light_groups=take(res.light_groups))
+
+
 def _frame_key(scene, forest) -> str:
     return "frame-" + VisibilityGrid.cache_key(scene, forest)
 
 
-def _load(path, key, forest, warnings):
-    """(grid or None, tried (M,) int64, PilotFigures or None) from the cache
-    entry at path; a damaged entry or one that does not fit the scene
-    (cache.load_entry, VisibilityGrid._from_arrays' checks, the frame
-    fields' own) is reported in warnings and ignored (rebuilt, replaced)."""
-    empty = None, np.zeros(0, np.int64), None
+def _family_key(scene, forest, lo, cell_size, res) -> str:
+    """The cache entry's name: what an edit of lights or geometry within
+    the scene's bounds leaves alone (the grid's geometry and build
+    parameters, the trees' kinds and light sets); the scene state itself
+    is checked per cell (visgrid_keys.py)."""
+    node_set = getattr(forest, "node_set", None)
+    roots = np.asarray(forest.roots, np.int64)
+    return _cache.content_key(CACHE_TAG + "-frame-family", dict(
+        lo=np.asarray(lo, np.float64), cell_size=np.asarray(cell_size, np.float64), res=np.asarray(res, np.int64),
+        tree_kind=forest.kind[roots], tree_set=np.zeros(0) if node_set is None else node_set[roots]),
+        dict(_resolve_params({}), frame_format=FRAME_FORMAT))
+
+
+@dataclasses.dataclass
+class _Tested:
+    """The current forest's tested nodes (as VisibilityGrid.build tests
+    them): tested (N_t,) int32 forest ids in level order, parent (N_t,)
+    index of each one's parent among them (-1: root), node_tested (K,)
+    (visgrid._deepest_tested), levels: the layout's tested levels."""
+
+    tested: np.ndarray
+    parent: np.ndarray
+    node_tested: np.ndarray
+    tested_index: np.ndarray
+    layout: object
+    n_levels: int
+
+    @classmethod
+    def of(cls, scene, forest):
+        layout = _forest_lights(scene, forest)[0]
+        n_levels = min(_resolve_params({})["max_depth"] + 1, len(layout.levels))
+        tested = np.concatenate(layout.levels[:n_levels]).astype(np.int32)
+        tested_index = np.full(forest.rep.shape[0], -1, np.int32)
+        tested_index[tested] = np.arange(tested.size, dtype=np.int32)
+        par = layout.parent[tested]
+        parent = np.where(par >= 0, tested_index[np.maximum(par, 0)], -1)
+        return cls(tested, parent, _deepest_tested(forest, layout, tested_index), tested_index, layout, n_levels)
+
+    def propagate(self, marks: np.ndarray) -> np.ndarray:
+        """marks (C, N_t) with every tested descendant of a marked node
+        marked (VisibilityGrid.build's propagation), in place."""
+        for level in self.layout.levels[1:self.n_levels]:
+            marks[:, self.tested_index[level]] |= marks[:, self.tested_index[self.layout.parent[level]]]
+        return marks
+
+
+class _SceneKeys:
+    """The current scene state's CellKeys and tested nodes, computed on
+    first use (a render that neither reuses nor saves needs neither)."""
+
+    def __init__(self, scene, forest, lo, cell_size, res):
+        self.scene, self.forest, self.geometry = scene, forest, (lo, cell_size, res)
+        self._keys = self._tested = None
+
+    @property
+    def tested(self) -> _Tested:
+        if self._tested is None:
+            self._tested = _Tested.of(self.scene, self.forest)
+        return self._tested
+
+    @property
+    def keys(self) -> CellKeys:
+        if self._keys is None:
+            lo, cell_size, res = self.geometry
+            layout, target, _ = _forest_lights(self.scene, self.forest)
+            self._keys = CellKeys.of(self.scene, self.forest, layout, target, lo, cell_size, res,
+                                     grid_occluders(self.scene),
+                                     _tri_cell_ranges(self.scene.tri_vertices, lo, cell_size, res))
+        return self._keys
+
+
+def _field(data, name, kind, ndim, shape=None):
+    if name not in data:
+        raise _cache.DamagedEntry(f"field {name!r} missing")
+    a = np.asarray(data[name])
+    if a.dtype.kind not in kind or a.ndim != ndim or (shape is not None and a.shape != shape):
+        raise _cache.DamagedEntry(f"field {name!r} has dtype {a.dtype} and shape {a.shape}")
+    return a
+
+
+def _load(path, family, state, forest, scene_keys, warnings):
+    """(grid or None, tried (M,) int64, PilotFigures or None, cells reused,
+    dropped (D,) int64 flat ids of the built cells not reused)
+    from the cache entry at path (named by the scene's family key). The
+    entry of this very scene state (its state key): as stored. Of an
+    earlier state (an edit): the cells whose key still matches (reused),
+    the others dropped (the caller builds them again where they pay);
+    the pilot's figures and the cells tried without a build are kept only
+    for a small edit (PILOT_KEEP_CHANGE). A damaged entry or one that does
+    not fit the scene (cache.load_entry, the fields' checks) is reported in
+    warnings and ignored (rebuilt, replaced)."""
+    empty = None, np.zeros(0, np.int64), None, 0, np.zeros(0, np.int64)
     try:
         data = _cache.load_entry(path)
         if data is None:
             return empty
-        if str(data.get("key", "")) != key:
+        if str(data.get("key", "")) != family:
             raise _cache.DamagedEntry("its key does not match its name")
         if "frame_format" not in data or int(data["frame_format"]) != FRAME_FORMAT:
             raise _cache.DamagedEntry(f"frame format, expected {FRAME_FORMAT}")
-        tried = np.asarray(data["cells_tried"])
-        if tried.dtype.kind not in "iu" or tried.ndim != 1:
-            raise _cache.DamagedEntry("cells_tried is not a list of cell ids")
+        tried = _field(data, "cells_tried", "iu", 1).astype(np.int64)
         try:
             figures = json.loads(str(data["pilot"]))
             pilot = PilotFigures(**figures) if figures else None
         except (ValueError, TypeError) as exc:
             raise _cache.DamagedEntry(f"unreadable pilot figures: {exc}") from None
-        grid = VisibilityGrid._from_arrays(data, forest, key) if int(data["n_cells"]) > 0 else None
+        n_cells = int(_field(data, "n_cells", "iu", 0))
+        if str(data.get("state", "")) == state:
+            grid = VisibilityGrid._from_arrays(data, forest, family) if n_cells > 0 else None
+            return grid, tried, pilot, 0, np.zeros(0, np.int64)
+        return _reuse(data, tried, pilot, n_cells, family, scene_keys)
     except (_cache.DamagedEntry, KeyError) as exc:
         warnings.append(f"Visibility grid: the cache entry {path} is damaged ({exc}); "
                         "it was rebuilt and replaced")
         return empty
-    return grid, tried.astype(np.int64), pilot
 
 
-def _save(path, key, grid, tried, pilot, warnings):
-    arrays = dict(key=np.asarray(key), frame_format=np.asarray(FRAME_FORMAT),
+def _reuse(data, tried, pilot, n_cells, family, scene_keys):
+    """_load's answer for an entry of an earlier scene state (visgrid_keys.py)."""
+    keys, now = scene_keys.keys, scene_keys.tested
+    tried_surface = _field(data, "tried_surface", "u", 2, (tried.size, 2))
+    old_lights = _field(data, "light_hashes", "u", 1)
+    # (a small edit: the pilot's figures and the cells tried without a build still hold)
+    light_change = float(np.mean(~np.isin(keys.light_hash[:, 0], old_lights))) if keys.light_hash.size else 0.0
+    kept_tried = np.all(tried_surface == keys.cell_surface(tried), axis=1) if tried.size else np.zeros(0, bool)
+    surface_change = 1.0 - float(kept_tried.mean()) if tried.size else 0.0
+    small = light_change <= PILOT_KEEP_CHANGE and surface_change <= PILOT_KEEP_CHANGE
+    grid, reused, dropped = None, np.zeros(0, np.int64), np.zeros(0, np.int64)
+    if n_cells:
+        cell_flat = _field(data, "cell_flat", "iu", 1, (n_cells,)).astype(np.int64)
+        n_tested = int(_field(data, "n_tested", "iu", 0))
+        packed = _field(data, "marks_packed", "u", 2, (n_cells, (n_tested + 7) // 8))
+        old_hash = _field(data, "tested_hash", "u", 2, (n_tested, 2))
+        stored_key = _field(data, "cell_key", "u", 2, (n_cells, 2))
+        if cell_flat.size and (cell_flat.min() < 0 or cell_flat.max() >= int(np.prod(keys.res))):
+            raise _cache.DamagedEntry("cell ids out of range")
+        marks = np.unpackbits(packed, axis=1, count=n_tested).astype(bool)
+        top = marks.copy()
+        old_parent = _field(data, "tested_parent", "i", 1, (n_tested,)).astype(np.int64)
+        if old_parent.size and old_parent.max() >= n_tested:
+            raise _cache.DamagedEntry("tested_parent out of range")
+        has_parent = old_parent >= 0
+        top[:, has_parent] &= ~marks[:, old_parent[has_parent]]
+        # Old tested nodes -> the current forest's tested node with the same lights (or -1).
+        new_hash = keys.node_hash[now.tested]
+        order = np.lexsort((new_hash[:, 1], new_hash[:, 0]))
+        k = np.minimum(np.searchsorted(new_hash[order, 0], old_hash[:, 0]), max(order.size - 1, 0))
+        match = order[k] if order.size else np.zeros(n_tested, np.int64)
+        found = (new_hash[match] == old_hash).all(axis=1) if order.size else np.zeros(n_tested, bool)
+        column = np.where(found, match, -1)                              # (N_t_old,) -> new column
+        row, col = np.nonzero(top)
+        lost = np.zeros(n_cells, bool)
+        lost[row[column[col] < 0]] = True                                # a top mark whose lights changed
+        fresh = keys.cell_surface(cell_flat).copy()
+        ok = ~lost[row]
+        terms = keys.shaft_terms(cell_flat[row[ok]], now.tested[column[col[ok]]])
+        np.add.at(fresh, row[ok], terms)
+        keep = ~lost & np.all(fresh == stored_key, axis=1)
+        new_marks = np.zeros((int(keep.sum()), now.tested.size), bool)
+        slot = np.cumsum(keep) - 1
+        sel = keep[row]
+        new_marks[slot[row[sel]], column[col[sel]]] = True
+        now.propagate(new_marks)
+        reused = cell_flat[keep]
+        dropped = cell_flat[~keep]
+        if reused.size:
+            grid = VisibilityGrid(lo=np.asarray(data["lo"], np.float64), cell_size=np.asarray(data["cell_size"], np.float64),
+                                  resolution=np.asarray(data["resolution"], np.int64), cell_flat=reused,
+                                  tested_nodes=now.tested, node_tested=now.node_tested, marks=new_marks,
+                                  stats=dict(cells=int(reused.size)), params=_resolve_params({}), key=family)
+        # (built cells not reused are tried again: built where they pay)
+        tried = tried[~np.isin(tried, cell_flat[~keep])]
+        kept_tried = kept_tried[np.isin(np.asarray(data["cells_tried"], np.int64), tried)]
+    if not small:
+        # (a large edit: a new pilot; the cells tried without a build are tried again)
+        return grid, reused, None, int(reused.size), dropped
+    tried = np.union1d(tried[kept_tried], reused)
+    return grid, tried, pilot, int(reused.size), dropped
+
+
+def _save(path, family, state, grid, tried, pilot, scene_keys, warnings):
+    keys = scene_keys.keys
+    arrays = dict(key=np.asarray(family), state=np.asarray(state), frame_format=np.asarray(FRAME_FORMAT),
                   cells_tried=np.asarray(tried, np.int64),
+                  tried_surface=keys.cell_surface(np.asarray(tried, np.int64)),
+                  light_hashes=np.unique(keys.light_hash[:, 0]),
                   pilot=np.asarray(json.dumps(dataclasses.asdict(pilot) if pilot else {})),
                   n_cells=np.asarray(0 if grid is None else grid.n_cells))
     if grid is not None:
-        grid.key = key
+        now = scene_keys.tested
+        grid.key = family
         arrays.update(grid._to_arrays())
-        arrays["key"] = np.asarray(key)
+        arrays.update(key=np.asarray(family), tested_hash=keys.node_hash[grid.tested_nodes],
+                      tested_parent=now.parent.astype(np.int64),
+                      cell_key=keys.keys(grid.cell_flat, grid.marks, grid.tested_nodes, now.parent))
     folder = os.path.dirname(os.path.abspath(path))
     try:
         _cache.save_npz(path, **arrays)
@@ -201,31 +462,52 @@ def _save(path, key, grid, tried, pilot, warnings):
                         "to a writable folder)")
 
 
-def frame_grid(scene, forest, tracer, points, shade, cache_dir=None, cancel=None, seed=0):
+def frame_grid(scene, forest, tracer, points, shade, cache_dir=None, cancel=None, seed=0, blocks=None):
+    """(grid or None, FrameGridStats): frame_grid_shaded without the
+    pilot's shading."""
+    grid, stats, _ = frame_grid_shaded(scene, forest, tracer, points, shade, cache_dir, cancel, seed, blocks)
+    return grid, stats
+
+
+def frame_grid_shaded(scene, forest, tracer, points, shade, cache_dir=None, cancel=None, seed=0, blocks=None):
     """The visibility grid for this frame's shading points, or None.
 
     scene, forest: the direct lights the grid is built on; points:
     ShadingPoints of the frame; shade(index (Q,) int64, grid or None,
     tracer) shades those points with the render's settings (the pilot's
-    renders; its result is discarded). Returns (grid or None,
-    FrameGridStats; its warnings are those of VisibilityGrid.load_or_build)."""
+    renders, with a grid the pilot's CutResult for the image); blocks
+    (P,) int64 or None: the block of each point (points of one block share
+    a cut: block cuts, blockcuts.py; None: every point its own cut). Returns
+    (grid or None, FrameGridStats (its warnings are those of
+    VisibilityGrid.load_or_build), PilotShading of points the pilot
+    shaded with the grid the tiles get for them, or None)."""
     c_start = time.process_time()
     lo, cell_size, res = grid_geometry(scene)
-    key = _frame_key(scene, forest)
+    state = _frame_key(scene, forest)
+    family = _family_key(scene, forest, lo, cell_size, res)
     folder = cache_dir or _cache.default_cache_dir()
-    path = os.path.join(folder, f"{CACHE_PREFIX}frame{FRAME_FORMAT}-{key[6:46]}.npz")
+    path = os.path.join(folder, f"{CACHE_PREFIX}frame{FRAME_FORMAT}-{family[:40]}.npz")
     warnings = []
-    grid, tried, pilot = _load(path, key, forest, warnings)
+    scene_keys = _SceneKeys(scene, forest, lo, cell_size, res)
+    grid, tried, pilot, reused, dropped = _load(path, family, state, forest, scene_keys, warnings)
 
     # (in batches of points: no per-point array of the whole frame)
     needed, per_cell = cell_counts(points.position, lo, cell_size, res)
     missing = ~np.isin(needed, tried)
     stats = FrameGridStats(cells_needed=int(needed.size), cells_cached=int(needed.size - missing.sum()),
-                           from_cache=pilot is not None)
-    changed = False
+                           from_cache=pilot is not None, cells_reused=reused, cells_dropped=int(dropped.size))
+    changed = bool(reused or dropped.size)    # (an earlier state's entry: saved under this state)
+    rebuild = needed[np.isin(needed, dropped)]
+    if rebuild.size:
+        # (built before the edit for this frame or another: they paid then,
+        # they are built again first, the others only where they pay)
+        grid = merged(grid, VisibilityGrid.build(scene, forest, tracer, cancel=cancel, cells=rebuild))
+        tried = np.union1d(tried, rebuild)
+        stats.cells_built += int(rebuild.size)
+    shaded = None
     if missing.any() and pilot is None:
-        pilot, pilot_grid, pilot_cells = _pilot(scene, forest, tracer, points, (lo, cell_size, res), needed[missing],
-                                                per_cell[missing], shade, cancel, seed)
+        pilot, pilot_grid, pilot_cells, shaded = _pilot(scene, forest, tracer, points, (lo, cell_size, res),
+                                                        needed[missing], per_cell[missing], shade, cancel, seed, blocks)
         grid = merged(grid, pilot_grid) if pilot_grid is not None else grid
         tried = np.union1d(tried, pilot_cells)
         missing &= ~np.isin(needed, pilot_cells)
@@ -249,23 +531,37 @@ def frame_grid(scene, forest, tracer, points, shade, cache_dir=None, cancel=None
         stats.cells_built += int(build.size)
         changed = True
     if changed:
-        _save(path, key, grid, tried, pilot, warnings)
+        _save(path, family, state, grid, tried, pilot, scene_keys, warnings)
     if grid is not None:
-        grid.key, grid.path = key, path
+        grid.key, grid.path = family, path
         grid.from_cache = not changed
         grid.warnings = warnings
     stats.warnings = warnings
     stats.pilot = dataclasses.replace(pilot) if pilot else None
     stats.cells_in_grid = 0 if grid is None else int(grid.n_cells)
+    stats.points_reused = 0 if shaded is None else int(shaded.index.size)
     stats.seconds = time.process_time() - c_start
-    return grid, stats
+    return grid, stats, shaded
 
 
-def _pilot(scene, forest, tracer, points, geometry, cells, per_cell, shade, cancel, seed):
+def _pilot(scene, forest, tracer, points, geometry, cells, per_cell, shade, cancel, seed, blocks=None):
     """Measure what the grid saves and costs on a few random cells of
     ``cells`` (M,) (holding per_cell (M,) shading points; geometry: the grid's
     lo, cell_size, res). Returns
-    (PilotFigures, the pilot cells' grid or None, pilot cell ids)."""
+    (PilotFigures, the pilot cells' grid or None, pilot cell ids,
+    PilotShading of the pilot's points or None).
+
+    The order (probe, build, shade with the grid, shade plain only where
+    a lookup answered "invisible") makes the pilot's shading part of the
+    image: its points are shaded once with the grid the tiles would use
+    for them, whole blocks at a time (``blocks(rows (R,)) -> (R,) int64``,
+    the block of the frame's points rows; None: a block per point), in
+    runs of at most refiners.POINT_CHUNK points cut between blocks, and
+    the tiles skip the blocks whose every point the pilot
+    shaded (PilotShading). Where no lookup answers "invisible" the cuts
+    with the grid are plain Lightcuts' cuts: no plain shading is needed to
+    know the saving is 0."""
+    from .refiners import merge_results
     c0 = time.process_time()
     rng = np.random.default_rng([seed, 7211])
     order = rng.permutation(cells.size)
@@ -278,23 +574,86 @@ def _pilot(scene, forest, tracer, points, geometry, cells, per_cell, shade, canc
         # (nothing opaque between the pilot's points and the lights: no
         # mark is possible, the plain pilot would count 0 blocked rays)
         return (PilotFigures(probe, float("inf"), 0.0, int(index.size), int(pick.size),
-                             time.process_time() - c0), None, pick)
-    counting = _CountingTracer(tracer)
-    plain = shade(index, None, counting)
-    blocked = counting.blocked / max(counting.rays, 1)
-    if blocked < MIN_BLOCKED_FRACTION:
-        return (PilotFigures(blocked, float("inf"), 0.0, int(index.size), int(pick.size),
-                             time.process_time() - c0), None, pick)
+                             time.process_time() - c0), None, pick, None)
     grid = VisibilityGrid.build(scene, forest, tracer, cancel=cancel, cells=pick)
     cost = grid.stats["rays"] / max(pick.size, 1)       # shadow rays per built cell
-    # (no mark in any pilot cell: nothing can change, no second shading)
+    # Shaded with the grid in two calls, by whole blocks: the blocks with
+    # a point in a marked cell (a cell holding a mark), and the others
+    # (nothing is invisible from them: their cuts are plain Lightcuts').
+    block = index if blocks is None else np.asarray(blocks(index), np.int64)   # (Q,)
+    marked_cell = np.isin(flat_cell_ids(points.position[index], *geometry), grid.cell_flat[grid.marks.any(axis=1)])
+    marked = np.isin(block, block[marked_cell])
+    looked_up = _CountingGrid(grid)
+    runs = [(np.flatnonzero(~marked), grid, _CountingTracer(tracer)),
+            (np.flatnonzero(marked), looked_up, _CountingTracer(tracer))]
+    parts = [(rows, _shade_runs(shade, index, rows, block, lookup, counting)) for rows, lookup, counting in runs
+             if rows.size]
+    with_grid = merge_results(index.size, *parts)       # (what the tiles would compute)
     removed = 0.0                                       # cut nodes the grid removes, summed over the points
-    if grid.marks.any():
-        removed = float(np.sum(plain.cut_size) - np.sum(shade(index, grid, tracer).cut_size))
+    if looked_up.invisible_hits:
+        # (a lookup answered "invisible": the plain cuts of the same
+        # points, in the same blocks, tell what that saved)
+        runs[1] = runs[1][:2] + (_CountingTracer(tracer),)
+        plain = _shade_runs(shade, index, runs[1][0], block, None, runs[1][2])
+        removed = float(np.sum(plain.cut_size) - np.sum(parts[-1][1].cut_size))
+    # (of the plain cuts' shadow rays: where no lookup answered "invisible"
+    # the cuts with the grid are the plain ones)
+    blocked = sum(r[2].blocked for r in runs) / max(sum(r[2].rays for r in runs), 1)
+    if blocked < MIN_BLOCKED_FRACTION:
+        removed = 0.0
     # saving per point = (cut nodes removed per point) x NODE_COST_IN_RAYS
     saving = removed / max(index.size, 1) * NODE_COST_IN_RAYS
+    shaded = PilotShading(index, with_grid)
+    if blocks is not None:
+        # (the tiles' blocks are formed among the tile's points: only the
+        # blocks whose every point is the pilot's have the pilot's cuts)
+        shaded = shaded.restricted(_whole_blocks(blocks, len(points.position), block))
     return (PilotFigures(blocked, cost, saving, int(index.size), int(pick.size), time.process_time() - c0),
-            grid, pick)
+            grid, pick, shaded)
+
+
+def _shade_runs(shade, index, rows, block, grid, tracer):
+    """shade(index[rows], grid, tracer), in runs of at most
+    refiners.POINT_CHUNK points (the memory of one call: a tile's) cut
+    between blocks (block (Q,) of index's points), so that every block is
+    shaded whole, as in its tile; the CutResult of rows (R,), in their
+    order. (A loop per run.)"""
+    from .refiners import POINT_CHUNK, merge_results
+    order = np.argsort(block[rows], kind="stable")                     # (R,) rows by block
+    sorted_block = block[rows][order]
+    bounds = np.r_[np.flatnonzero(np.r_[True, sorted_block[1:] != sorted_block[:-1]]), order.size]  # (B+1,)
+    cuts = [0]
+    while cuts[-1] < order.size:
+        start = cuts[-1]
+        end = bounds[np.searchsorted(bounds, start + POINT_CHUNK, side="right") - 1]   # (last block end in reach)
+        if end <= start:                                                # (one block longer than a run)
+            end = bounds[np.searchsorted(bounds, start, side="right")]
+        cuts.append(int(end))
+    cuts = list(zip(cuts[:-1], cuts[1:]))
+    if len(cuts) == 1:
+        return shade(index[rows], grid, tracer)
+    parts = []
+    for a, b in cuts:
+        run = np.sort(order[a:b])                                       # (positions in rows, frame order)
+        parts.append((run, shade(index[rows[run]], grid, tracer)))
+    return merge_results(rows.size, *parts)
+
+
+def _whole_blocks(blocks, n_points: int, block: np.ndarray) -> np.ndarray:
+    """(Q,) bool: the rows of block (Q,) (the blocks of some of the
+    frame's points, distinct points) whose block holds no other point of
+    the frame (blocks(rows) of the frame's n_points points, read in
+    batches of CELL_BATCH_POINTS: no per-point array of the frame), nor
+    more than refiners.POINT_CHUNK points (a block the pilot's runs split)."""
+    from .refiners import POINT_CHUNK
+    from .visgrid import CELL_BATCH_POINTS
+    keys, count = np.unique(block, return_counts=True)
+    in_frame = np.zeros(keys.size, np.int64)                            # (points of the frame per key)
+    for a in range(0, n_points, CELL_BATCH_POINTS):                     # (a loop per batch of points)
+        b = np.asarray(blocks(np.arange(a, min(a + CELL_BATCH_POINTS, n_points))), np.int64)
+        k = np.minimum(np.searchsorted(keys, b), keys.size - 1)
+        in_frame += np.bincount(k[keys[k] == b], minlength=keys.size)
+    return ((in_frame == count) & (count <= POINT_CHUNK))[np.searchsorted(keys, block)]
 
 
 def _probe_blocked(scene, forest, tracer, points, index, rng) -> float:

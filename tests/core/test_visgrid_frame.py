@@ -133,12 +133,13 @@ def test_no_cell_where_no_shadow_ray_is_blocked(tmp_path, monkeypatch, probe):
         omni_spot_cos_half=np.full(n, -2.0, np.float32), omni_spot_blend=np.zeros(n, np.float32)).validate()
     renderer, points, shade, calls = _frame(scene, 96, 72)
     grid, stats = frame_grid(scene, renderer.forest, renderer.tracer, points, shade, cache_dir=str(tmp_path))
-    assert grid is None and stats.cells_built == 0 and stats.cells_needed > 20
-    assert stats.pilot.blocked_fraction < 0.01
-    assert calls == ([] if probe else [(stats.pilot.points, False)])
+    assert stats.cells_built == (0 if probe else stats.pilot.cells) and stats.cells_needed > 20
+    assert (grid is None) if probe else not grid.marks.any()
+    assert stats.pilot.blocked_fraction < 0.01 and stats.pilot.saving == 0
+    assert calls == ([] if probe else [(stats.pilot.points, True)])   # (without the probe: built, no mark)
     calls.clear()
     grid, stats = frame_grid(scene, renderer.forest, renderer.tracer, points, shade, cache_dir=str(tmp_path))
-    assert grid is None and stats.cells_built == 0 and stats.from_cache and calls == []
+    assert stats.cells_built == 0 and stats.from_cache and calls == []
     renderer.close()
 
 
@@ -151,7 +152,10 @@ def test_cells_that_pay_are_built_and_cached(tmp_path):
     grid, stats = frame_grid(scene, renderer.forest, renderer.tracer, points, shade, cache_dir=str(tmp_path))
     pilot = stats.pilot
     assert pilot.blocked_fraction > 0.3 and pilot.saving > 0 and np.isfinite(pilot.cost)
-    assert [g for _, g in calls] == [False, True]                  # plain, then with the pilot cells
+    # with the pilot cells (the points of unmarked cells if any, of marked
+    # cells: reused in the image), then plain (the marked cells' points)
+    assert [g for _, g in calls] in ([True, True, False], [True, False])
+    assert calls[-2][0] == calls[-1][0] and sum(n for n, g in calls if g) == pilot.points
     assert grid is not None and grid.n_cells == stats.cells_built >= pilot.cells
     lo, cs, res = grid_geometry(scene)
     cells = flat_cell_ids(points.position, lo, cs, res)
@@ -171,7 +175,8 @@ def test_cells_that_pay_are_built_and_cached(tmp_path):
 def test_adaptive_render_against_the_reference_and_warm_cache(tmp_path):
     """The default render (adaptive grid) keeps the error targets against
     the exact reference; a second render with the cache gives the same
-    image without building a cell."""
+    image without building a cell (the first took the cuts of the pilot's
+    blocks from the pilot: the same cuts)."""
     scene = testscenes.partition_room(2000, 160, 120)
     renderer = Renderer(scene, threads=1)
     ref = renderer.render(RenderSettings(reference=True, threads=1))
@@ -181,6 +186,7 @@ def test_adaptive_render_against_the_reference_and_warm_cache(tmp_path):
     warm = renderer.render(RenderSettings(error=0.005, threads=1, visibility_cache_dir=str(tmp_path)))
     assert warm.stats.visibility_frame.cells_built == 0 and warm.stats.visibility_from_cache
     np.testing.assert_array_equal(warm.radiance, cold.radiance)
+    np.testing.assert_array_equal(warm.cut_size, cold.cut_size)
     plain = renderer.render(RenderSettings(error=0.005, threads=1, visibility_grid=False))
     lum_ref = ref.radiance @ LUM
     lit = lum_ref > 1e-3 * np.median(lum_ref[lum_ref > 0])
@@ -194,6 +200,48 @@ def test_adaptive_render_against_the_reference_and_warm_cache(tmp_path):
     assert np.percentile(rel(cold), 99) <= 1.1 * np.percentile(rel(plain), 99) + 1e-3
     assert (rel(cold) > 0.1).sum() <= (rel(plain) > 0.1).sum()
     assert cold.stats.cut_mean < plain.stats.cut_mean
+    renderer.close()
+
+
+@pytest.mark.parametrize("block_cuts", [True, False], ids=["block cuts", "a cut per point"])
+def test_the_pilots_points_are_shaded_once(tmp_path, monkeypatch, block_cuts):
+    """The tiles skip the points whose cuts the pilot made (with block
+    cuts: whole blocks of them) and the image takes the pilot's: the tiles
+    shade that many fewer points, and the image and its cut sizes are
+    those of a warm render, which runs no pilot."""
+    from lightcuts_core import render as render_module
+    scene = testscenes.partition_room(2000, 160, 120)
+    renderer = Renderer(scene, threads=1)
+    settings = RenderSettings(threads=1, processes=False, block_cuts=block_cuts, visibility_cache_dir=str(tmp_path))
+    reused, tiled = [], []
+    real_frame, real_shade = renderer.frame_visibility, render_module._workers.shade_tile
+
+    def recording(*args, **kwargs):
+        out = real_frame(*args, **kwargs)
+        reused.append(0 if out[2] is None else out[2].index.size)
+        tiled.clear()               # (the pilot's own calls)
+        return out
+
+    def counting(setup, tracer, task):
+        tiled.append(len(task.points))
+        return real_shade(setup, tracer, task)
+
+    renderer.frame_visibility = recording
+    monkeypatch.setattr(render_module._workers, "shade_tile", counting)
+    cold = renderer.render(settings)
+    pilot = cold.stats.visibility_frame.pilot
+    assert pilot is not None and 0 < reused[0] <= pilot.points
+    if not block_cuts:
+        assert reused[0] == pilot.points
+    n_points = cold.stats.shading_points
+    assert sum(tiled) == n_points - reused[0]
+    tiled.clear()
+    warm = renderer.render(settings)
+    assert reused[1] == 0 and sum(tiled) == n_points
+    np.testing.assert_array_equal(warm.radiance, cold.radiance)
+    np.testing.assert_array_equal(warm.cut_size, cold.cut_size)
+    np.testing.assert_array_equal(warm.shadow_rays, cold.shadow_rays)
+    assert warm.stats.cut_mean == cold.stats.cut_mean
     renderer.close()
 
 
@@ -211,7 +259,7 @@ def test_cancel_during_the_pilot_gives_an_empty_image(tmp_path):
     renderer.close()
 
 
-@pytest.mark.parametrize("damage", ["garbage", "truncated", "altered", "cells_tried_float"])
+@pytest.mark.parametrize("damage", ["garbage", "truncated", "altered", "cells_tried_float", "earlier_state_keys"])
 def test_damaged_frame_entry_rebuilt_with_a_warning(tmp_path, damage):
     """The frame grid's cache entry goes through cache.load_entry and
     VisibilityGrid._from_arrays' checks: a damaged one is one warning, the
@@ -234,9 +282,14 @@ def test_damaged_frame_entry_rebuilt_with_a_warning(tmp_path, damage):
         if damage == "altered":     # (the stored checksum kept: np.savez, not cache.save_npz)
             data["marks_packed"] = np.full_like(data["marks_packed"], 0xFF)
             np.savez_compressed(path, **data)
-        else:
+        elif damage == "cells_tried_float":
             data.pop(cache.CHECKSUM)
             data["cells_tried"] = data["cells_tried"].astype(np.float32)
+            cache.save_npz(path, **data)
+        else:       # (an entry of an earlier scene state, read through its keys per cell)
+            data.pop(cache.CHECKSUM)
+            data["state"] = np.asarray("frame-an-earlier-state")
+            data["cell_key"] = data["cell_key"][:1]
             cache.save_npz(path, **data)
     again, stats = frame_grid(*args, cache_dir=str(tmp_path))
     assert len(stats.warnings) == 1 and "damaged" in stats.warnings[0] and path in stats.warnings[0]
@@ -268,7 +321,8 @@ def test_the_same_frame_builds_the_same_cells_every_run(tmp_path):
 def test_pilot_cells_without_a_mark_are_not_shaded_again(tmp_path, monkeypatch):
     """Shadow rays are blocked (partitions) but the pilot's cells mark
     nothing invisible (a build that finds no mark, patched in): the pilot
-    does not shade its points a second time, its saving is 0 and no other
+    shades its points once, with its cells (its cuts are then plain
+    Lightcuts' cuts), not a second time; its saving is 0 and no other
     cell is built."""
     from lightcuts_core import visgrid_frame
     scene = testscenes.partition_room(2000, 160, 120)
@@ -283,7 +337,7 @@ def test_pilot_cells_without_a_mark_are_not_shaded_again(tmp_path, monkeypatch):
     monkeypatch.setattr(visgrid_frame.VisibilityGrid, "build", classmethod(no_marks))
     grid, stats = frame_grid(scene, renderer.forest, renderer.tracer, points, shade, cache_dir=str(tmp_path))
     assert stats.pilot.blocked_fraction > 0.3 and stats.pilot.saving == 0
-    assert calls == [(stats.pilot.points, False)]
+    assert calls == [(stats.pilot.points, True)]
     assert stats.cells_built == stats.pilot.cells and not grid.marks.any()
     renderer.close()
 

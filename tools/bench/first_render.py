@@ -1,7 +1,7 @@
 """The first render of a new scene: the visibility grid's preprocess, end to end.
 
     python -m tools.bench.first_render [--scenes cube conference-blend conference partitions room area cornell]
-                                       [--modes plain adaptive full] [--threads N] [--repeat N]
+                                       [--modes plain adaptive full edit] [--threads N] [--repeat N]
 
 For every scene, one run per row, in this order, each on a fresh Renderer
 (its BVH and light trees are built before the clock starts, the same in
@@ -12,7 +12,11 @@ every row) and, for the grid, a fresh, empty cache folder:
   (``RenderSettings.visibility_grid_adaptive``, the default: visgrid_frame.py),
   first with an empty cache, then again with the cache the first left;
 - ``full cold`` / ``full warm``: the whole grid built before the first pixel
-  (the default until this benchmark; ``visibility_grid_adaptive=False``).
+  (the default until this benchmark; ``visibility_grid_adaptive=False``);
+- ``edit: before`` / ``edit: after`` / ``edit: after cold``: the adaptive
+  grid on the scene, then on the scene with one light moved (``edited``)
+  with the cache the first left (cells reused by their keys), then on the
+  edited scene with an empty cache.
 
 Each row prints wall seconds and CPU seconds (this process and the worker
 processes) of ``Renderer.render`` (preprocess included), the preprocess
@@ -83,12 +87,39 @@ SCENES = {
     "cornell": lambda: testscenes.cornell_box(width=320, height=240),
 }
 
+def edited(scene):
+    """scene with one light moved by 1% of the scene's diagonal along x (the
+    middle omni light, else the middle oriented one; directional lights:
+    the middle one turned by 0.01 rad): the "edit" rows."""
+    scene = dataclasses.replace(scene)
+    step = np.float32(0.01 * max(scene.diagonal(), 1e-6))
+    for name in ("omni_position", "oriented_position"):
+        arr = getattr(scene, name)
+        if arr.shape[0]:
+            arr = arr.copy()
+            arr[arr.shape[0] // 2, 0] += step
+            setattr(scene, name, arr)
+            return scene.validate()
+    d = scene.directional_direction.copy()
+    i = d.shape[0] // 2
+    d[i] = d[i] + np.float32(0.01) * np.cross(d[i], np.float32([0, 0, 1]) if abs(d[i][2]) < 0.9 else np.float32([1, 0, 0]))
+    d[i] /= np.linalg.norm(d[i])
+    scene.directional_direction = d
+    return scene.validate()
+
+
 ROWS = {
     "plain": [("plain", dict(visibility_grid=False), False)],
     "adaptive": [("adaptive cold", dict(visibility_grid_adaptive=True), True),
                  ("adaptive warm", dict(visibility_grid_adaptive=True), False)],
     "full": [("full cold", dict(visibility_grid_adaptive=False), True),
              ("full warm", dict(visibility_grid_adaptive=False), False)],
+    # one light moved: its first render with the cache of the scene before
+    # the edit (cells reused by their keys, visgrid_keys.py), then with an
+    # empty cache; ratios against the edited scene's cold render
+    "edit": [("edit: before", dict(visibility_grid_adaptive=True), True),
+             ("edit: after", dict(visibility_grid_adaptive=True), False),
+             ("edit: after cold", dict(visibility_grid_adaptive=True), True)],
 }
 
 
@@ -121,7 +152,12 @@ def run(names, modes, threads=None, repeat=1, out=sys.stdout):
             for mode in modes:
                 cache_dir = tempfile.mkdtemp(prefix="lightcuts-first-render-")
                 for label, kw, cold in ROWS[mode]:
-                    res, wall, cpu = _timed(scene, RenderSettings(visibility_cache_dir=cache_dir, **kw), threads)
+                    if label == "edit: after cold":
+                        cache_dir = tempfile.mkdtemp(prefix="lightcuts-first-render-")
+                    if label == "edit: after":
+                        scene_edit = edited(scene)
+                    row_scene = scene_edit if label.startswith("edit: after") else scene
+                    res, wall, cpu = _timed(row_scene, RenderSettings(visibility_cache_dir=cache_dir, **kw), threads)
                     vf = res.stats.visibility_frame
                     frame = dataclasses.asdict(vf) if vf is not None else {}
                     runs.setdefault(label, []).append(dict(
@@ -133,12 +169,23 @@ def run(names, modes, threads=None, repeat=1, out=sys.stdout):
             for label, kw, cold in ROWS[mode]:
                 m, last = med[label], runs[label][-1]
                 frame = last["frame"]
-                cells = (f"cells {frame.get('cells_in_grid', 0)}/{frame.get('cells_needed', 0)} built" if frame
+                cells = (f"cells {frame.get('cells_in_grid', 0)}/{frame.get('cells_needed', 0)} in grid, "
+                         f"{frame.get('cells_built', 0)} built" if frame
                          else ("whole grid" if last["grid"] else ""))
+                if frame.get("cells_reused") or frame.get("cells_dropped"):
+                    cells += f", {frame['cells_reused']} reused, {frame['cells_dropped']} dropped"
+                if frame.get("points_reused"):
+                    cells += f", pilot's cuts of {frame['points_reused']} points in the image"
                 ratio = ""
                 if "plain" in med and mode != "plain":
                     ratio += f" | vs plain wall x{m['wall'] / med['plain']['wall']:.2f} cpu x{m['cpu'] / med['plain']['cpu']:.2f}"
-                if not cold and mode != "plain":
+                if mode == "edit" and label == "edit: after":
+                    c = med["edit: after cold"]
+                    ratio += f" | after/after-cold wall x{m['wall'] / c['wall']:.2f} cpu x{m['cpu'] / c['cpu']:.2f}"
+                    if "adaptive warm" in med:
+                        w = med["adaptive warm"]
+                        ratio += f" | after/warm wall x{m['wall'] / w['wall']:.2f} cpu x{m['cpu'] / w['cpu']:.2f}"
+                elif not cold and mode != "plain":
                     c = med[ROWS[mode][0][0]]
                     ratio += f" | cold/warm wall x{c['wall'] / m['wall']:.2f} cpu x{c['cpu'] / m['cpu']:.2f}"
                 pilot = frame.get("pilot") or {}
