@@ -85,7 +85,7 @@ from . import cache as _cache
 from .visgrid import (CACHE_PREFIX, CACHE_TAG, VisibilityGrid, _deepest_tested, _forest_lights, _resolve_params,
                       _tri_cache, _tri_cell_ranges, cell_counts, flat_cell_ids, grid_geometry, grid_occluders, merged,
                       points_in_cells)
-from .visgrid_keys import CellKeys
+from .visgrid_keys import CellKeys, surface_keys
 
 FRAME_FORMAT = 3            # 3: one entry per scene family, keys per cell (2: per state; 1: CPU seconds)
 PILOT_KEEP_CHANGE = 0.1     # an edit changing at most this share of the lights and of the tried cells' surface keeps the pilot
@@ -321,9 +321,18 @@ class _SceneKeys:
         if self._keys is None:
             lo, cell_size, res = self.geometry
             layout, target, _ = _forest_lights(self.scene, self.forest)
-            self._keys = CellKeys.of(self.scene, self.forest, layout, target, lo, cell_size, res,
-                                     grid_occluders(self.scene),
-                                     _tri_cell_ranges(self.scene.tri_vertices, lo, cell_size, res))
+            tris = self.scene.tri_vertices
+            occluder = grid_occluders(self.scene)
+            ranges = _tri_cell_ranges(tris, lo, cell_size, res)
+            # (kept per triangle array, grid and occluders: a light edit that
+            # keeps the triangles does not hash them again)
+            cached = _tri_cache(tris)
+            tag = ("surface keys", tuple(np.asarray(lo, np.float64)), tuple(np.asarray(cell_size, np.float64)),
+                   tuple(np.asarray(res, np.int64)), hash(np.packbits(occluder).tobytes()))
+            if tag not in cached:
+                cached[tag] = surface_keys(tris, occluder, ranges, np.asarray(res, np.int64))
+            self._keys = CellKeys.of(self.scene, self.forest, layout, target, lo, cell_size, res, occluder,
+                                     ranges, surface=cached[tag])
         return self._keys
 
 

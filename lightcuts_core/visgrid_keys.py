@@ -122,6 +122,12 @@ def box_sums(prefix: np.ndarray, i0: np.ndarray, i1: np.ndarray) -> np.ndarray:
     return out
 
 
+def surface_keys(tri_vertices, occluder, tri_ranges, res) -> np.ndarray:
+    """(nz, ny, nx, 2) uint64 G per grid cell: the sum of triangle_hashes
+    over the triangles whose cell box tri_ranges (i0, i1) holds it."""
+    return cell_sums(triangle_hashes(tri_vertices, occluder), tri_ranges[0], tri_ranges[1], res)
+
+
 @dataclasses.dataclass
 class CellKeys:
     """What the keys of one scene state need, computed once per state:
@@ -142,14 +148,16 @@ class CellKeys:
     light_hash: np.ndarray
 
     @classmethod
-    def of(cls, scene, forest, layout, target, lo, cell_size, res, occluder, tri_ranges) -> "CellKeys":
+    def of(cls, scene, forest, layout, target, lo, cell_size, res, occluder, tri_ranges,
+           surface=None) -> "CellKeys":
         """scene's triangles and forest's nodes; layout, target: visgrid's
         ForestLayout and light targets (depth-first order); lo, cell_size,
         res: the grid; occluder (T,) bool; tri_ranges: (i0, i1) (T, 3) of
-        visgrid._tri_cell_ranges."""
+        visgrid._tri_cell_ranges; surface: G of these triangles if known
+        (surface_keys; 1 CPU s per million triangles on 2 shared cores)."""
         res = np.asarray(res, np.int64)
-        h = triangle_hashes(scene.tri_vertices, occluder)
-        surface = cell_sums(h, tri_ranges[0], tri_ranges[1], res)
+        if surface is None:
+            surface = surface_keys(scene.tri_vertices, occluder, tri_ranges, res)
         # Lights: h(target bits, kind); a node's content is the sum over
         # its depth-first range, plus its kind and light set.
         kind = forest.kind[layout.leaf_node].astype(np.uint32)
