@@ -42,8 +42,10 @@ def _grid_prepass_peak(renderer, scene, n_far, cache_dir):
     points = types.SimpleNamespace(position=np.float32(np.r_[near, far]),
                                    geo_normal=np.tile(np.float32([0, 0, 1]), (300 + n_far, 1)))
 
-    def shade(index, grid, tracer):   # (no shadow ray blocked: the pilot stops before building)
-        return types.SimpleNamespace(cut_size=np.ones(index.size))
+    def shade(index, grid, tracer):   # (a cut of one node each, no shadow ray: nothing saved)
+        from lightcuts_core.cuts import CutResult
+        n = index.size
+        return CutResult(np.zeros((n, 3)), np.ones(n, np.int32), np.zeros(n, np.int32), np.zeros(n))
 
     tracemalloc.start()
     try:
@@ -88,12 +90,12 @@ def _pilot_shade(renderer, scene, tmp_path):
     with pytest.raises(KeyboardInterrupt):
         renderer.render(RenderSettings(threads=1, processes=False, visibility_cache_dir=str(tmp_path)))
     del renderer.frame_visibility
-    grid_of = visgrid_frame.frame_grid
+    grid_of = visgrid_frame.frame_grid_shaded
     try:
-        visgrid_frame.frame_grid = lambda *a, **k: captured.update(shade=a[4]) or (None, None)
+        visgrid_frame.frame_grid_shaded = lambda *a, **k: captured.update(shade=a[4]) or (None, None, None)
         original(*captured["args"])
     finally:
-        visgrid_frame.frame_grid = grid_of
+        visgrid_frame.frame_grid_shaded = grid_of
     return captured["shade"], captured["args"][1]
 
 

@@ -203,13 +203,18 @@ def test_adaptive_render_against_the_reference_and_warm_cache(tmp_path):
     renderer.close()
 
 
-@pytest.mark.parametrize("block_cuts", [True, False], ids=["block cuts", "a cut per point"])
-def test_the_pilots_points_are_shaded_once(tmp_path, monkeypatch, block_cuts):
+@pytest.mark.parametrize("block_cuts,chunk", [(True, None), (False, None), (True, 64)],
+                         ids=["block cuts", "a cut per point", "block cuts, runs of 64 points"])
+def test_the_pilots_points_are_shaded_once(tmp_path, monkeypatch, block_cuts, chunk):
     """The tiles skip the points whose cuts the pilot made (with block
-    cuts: whole blocks of them) and the image takes the pilot's: the tiles
-    shade that many fewer points, and the image and its cut sizes are
-    those of a warm render, which runs no pilot."""
+    cuts: whole blocks of them; the pilot's runs of refiners.POINT_CHUNK
+    points are cut between blocks) and the image takes the pilot's: the
+    tiles shade that many fewer points, and the image and its cut sizes
+    are those of a warm render, which runs no pilot."""
     from lightcuts_core import render as render_module
+    if chunk:
+        monkeypatch.setattr(refiners, "POINT_CHUNK", chunk)
+        monkeypatch.setattr(render_module, "POINT_CHUNK", chunk)
     scene = testscenes.partition_room(2000, 160, 120)
     renderer = Renderer(scene, threads=1)
     settings = RenderSettings(threads=1, processes=False, block_cuts=block_cuts, visibility_cache_dir=str(tmp_path))
