@@ -3,6 +3,7 @@
     .venv/bin/python tools/bench/bench_interior.py [--sizes 320x240,640x480]
         [--ref-samples 1024] [--sweep 16,64,256] [--cache DIR] [--threads 2]
         [--glossy-samples 0,4] [--pixel-threshold on,off]
+        [--blur-glossy 0] [--lightcuts-blur-glossy B]
 
 blend_scenes/interior.blend (blend_scenes/make_interior.py: a wood floor
 with a normal map, a bump-mapped tiled wall, a glass door, a mirror, an
@@ -20,6 +21,11 @@ bounces, in both renderers: tests/addon/specular_scenes.cycles_settings_specular
    visibility grid, worker processes; the time is the whole
    bpy.ops.render.render: bake, export, workers' start);
 3. Cycles at each --sweep count (another seed), timed the same way.
+
+--blur-glossy: Filter Glossy (Light Paths > Caustics) of both renderers
+(default 0, off, as the matched tests; a reference at another value is
+cached apart); --lightcuts-blur-glossy: Lightcuts' own (the setting
+ignored: rendered at another value than Cycles').
 
 --glossy-samples: Lightcuts once per value of its Glossy Samples (the glossy
 bounce; 0: the rough glossy lobes lit by the lights alone); default: the
@@ -146,7 +152,13 @@ def corrected(e, e_ref):
     return math.sqrt(max(e * e - e_ref * e_ref, 0.0))
 
 
-def load(width, height):
+# Filter Glossy (scene.cycles.blur_glossy) of both renderers (--blur-glossy;
+# 0: off, the matched tests'), and Lightcuts' own when it differs
+# (--lightcuts-blur-glossy: the setting ignored)
+BLUR_GLOSSY = {"cycles": 0.0, "lightcuts": 0.0}
+
+
+def load(width, height, renderer="lightcuts"):
     import specular_scenes
     bpy.ops.wm.open_mainfile(filepath=BLEND)
     scene = bpy.context.scene
@@ -155,7 +167,7 @@ def load(width, height):
     scene.render.use_border = False
     scene.cycles.diffuse_bounces = 0
     scene.cycles.volume_bounces = 0
-    scene.cycles.blur_glossy = 0.0   # (Filter Glossy off in both, as the reference's cycles_settings_specular)
+    scene.cycles.blur_glossy = BLUR_GLOSSY[renderer]   # (Filter Glossy)
     scene.render.image_settings.file_format = "OPEN_EXR"
     scene.render.image_settings.color_depth = "32"
     scene.view_settings.view_transform = "Standard"
@@ -166,8 +178,9 @@ def render_cycles(width, height, samples, seed, threads, path):
     """(RGB, wall seconds, CPU seconds, load averages at start and end) of one
     Cycles render (CPU: every process's, cpu_since; Cycles renders in
     threads of this one)."""
-    scene, specular_scenes = load(width, height)
+    scene, specular_scenes = load(width, height, "cycles")
     specular_scenes.cycles_settings_specular(scene, samples, seed, threads)
+    scene.cycles.blur_glossy = BLUR_GLOSSY["cycles"]   # (cycles_settings_specular sets 0)
     scene.render.filepath = path
     load0 = load_average()
     t0, c0 = time.perf_counter(), cpu_snapshot()
@@ -217,7 +230,8 @@ def reference(width, height, samples, threads, cache):
     """(image, its own mean relative error, its relative RMSE noise, seconds, cached)."""
     with open(BLEND, "rb") as fh:       # the file's content, not its time (a checkout rewrites it)
         content = hashlib.sha1(fh.read()).hexdigest()
-    key = json.dumps([content, width, height, samples, bpy.app.version_string])
+    key = json.dumps([content, width, height, samples, bpy.app.version_string]
+                     + ([BLUR_GLOSSY["cycles"]] if BLUR_GLOSSY["cycles"] else []))
     path = os.path.join(cache, f"interior_ref_{width}x{height}_{samples}_"
                                f"{hashlib.sha1(key.encode()).hexdigest()[:10]}.exr")
     meta = path[:-4] + ".json"
@@ -341,7 +355,13 @@ def main(argv=None):
     ap.add_argument("--pixel-threshold", default="", help="on,off: Lightcuts once per value (default: the engine's)")
     ap.add_argument("--glossy-samples", default="", help="Lightcuts' Glossy Samples, one run per value "
                                                          "(comma-separated; default: the engine's)")
+    ap.add_argument("--blur-glossy", type=float, default=0.0,
+                    help="Filter Glossy of both renderers (default 0: off, as the matched tests)")
+    ap.add_argument("--lightcuts-blur-glossy", type=float, default=None,
+                    help="Lightcuts' Filter Glossy when it differs from --blur-glossy (the setting ignored)")
     args = ap.parse_args(argv)
+    BLUR_GLOSSY["cycles"] = args.blur_glossy
+    BLUR_GLOSSY["lightcuts"] = args.blur_glossy if args.lightcuts_blur_glossy is None else args.lightcuts_blur_glossy
     args.glossy_samples = [int(s) for s in args.glossy_samples.split(",") if s] or [None]
     args.pixel_threshold = [m.strip() == "on" for m in args.pixel_threshold.split(",") if m.strip()] or [None]
     args.sweep = [int(s) for s in args.sweep.split(",") if s]
