@@ -38,7 +38,7 @@ import dataclasses
 
 import numpy as np
 
-from .sphere_lights import apply_factors as apply_sphere_factors
+from .sphere_lights import apply_factors as apply_sphere_factors, soft_falloff_rays
 
 # Rec. 709 luminance weights, Y = 0.2126 R + 0.7152 G + 0.0722 B (the one
 # home of these numbers: docs/ARCHITECTURE.md, "Conventions"), in float64
@@ -1078,11 +1078,15 @@ def eval_mg_rays(kind: str, points: ShadingPoints, point_idx, lights, light_idx,
     if _fast_path(kind, light_idx):
         mg, wi, tfar, lit = _eval_mg_fast(kind, points, point_idx, lights, light_idx, ray_offset)
         _ies_scale(kind, lights, light_idx, mg, wi)
-        return mg, wi, tfar, lit
-    mg, wi, dist = eval_mg(kind, points, point_idx, lights, light_idx)
-    # M*G >= 0 per channel, so the sum is 0 exactly when every channel is.
-    lit = mg[:, 0] + mg[:, 1] + mg[:, 2] > 0
-    return mg, wi, dist - ray_offset, lit
+    else:
+        mg, wi, dist = eval_mg(kind, points, point_idx, lights, light_idx)
+        # M*G >= 0 per channel, so the sum is 0 exactly when every channel is.
+        lit = mg[:, 0] + mg[:, 1] + mg[:, 2] > 0
+        tfar = dist - ray_offset
+    if kind == "oriented":
+        # Soft Falloff spheres: their lights' shadow rays end on Cycles' disk (sphere_lights.py)
+        soft_falloff_rays(points.position, point_idx, lights, light_idx, wi, tfar, lit, ray_offset)
+    return mg, wi, tfar, lit
 
 
 def _eval_mg_general(kind: str, points: ShadingPoints, point_idx, lights, light_idx):

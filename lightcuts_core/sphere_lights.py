@@ -17,10 +17,10 @@ multiply the M*G of each such oriented light y for a shaded point x
       soft = d^2 / (d^2 + r^2)         (1 far away, 1/2 at d = r)
 
   exactly wherever both cones are above x's horizon (always on a plane
-  farther than r from c); the sphere's oriented lights keep its soft
-  shadows (the sphere's silhouette, asin(r/d) instead of atan(r/d):
-  invisible at r/d = 1/4, 5-9% in the penumbra pixels at r/d ~ 1/2,
-  tools/bench/bench_soft_falloff.py, docs/MATERIALS.md). With
+  farther than r from c; where the light straddles x's horizon it is
+  not, measured in tools/bench/bench_soft_falloff.py); the sphere's
+  oriented lights' shadow rays end on the disk (soft_falloff_rays), so
+  the shadows are the disk's. With
   y = c + r n_y and cos_l = dot(n_y, x - y) / |x - y| (the emitter cosine):
   d^2 = |y - x|^2 + 2 r |y - x| cos_l + r^2.
 - a spot's cone (``sphere_spot_cos_half`` >= -1): Cycles attenuates each
@@ -151,6 +151,49 @@ def apply_factors(g, wx, wy, wz, dist, cos_l, lights, light_idx) -> None:
         c += 3
         spot *= c
         g *= spot
+
+
+def soft_falloff_rays(position, point_idx, lights, light_idx, wi, tfar, lit, ray_offset) -> None:
+    """Shadow rays of Soft Falloff spheres' lights end on Cycles' disk: for
+    the pairs (point_idx (R,) into position (P,3), oriented light_idx (R,))
+    whose light belongs to a sphere with Soft Falloff and whose M*G is
+    non-zero (lit (R,)), wi (R,3) and tfar (R,) are set in place to the ray
+    towards y' on the disk of radius r through the centre c facing x
+    (kernel/light/point.h). Seen from x (d = |c - x|, axis a = (c - x) / d)
+    the sphere fills the cone sin(theta) <= r / d, the disk the cone
+    sin(theta') <= r / sqrt(d^2 + r^2), both of uniform radiance; y, at
+    angle theta from the axis, maps to the direction of the same azimuth at
+    sin(theta') = sin(theta) d / sqrt(d^2 + r^2), which maps solid angle
+    uniformly onto solid angle, silhouette onto rim: y' = c + d tan(theta') u
+    (u the azimuth's unit vector). M*G keeps the sphere's light (times the
+    soft factor, apply_factors); the shadows are the disk's."""
+    ft = factor_table(lights)
+    if ft is None or ft.soft_r is None or not light_idx.size:
+        return
+    r = np.take(ft.soft_r, np.minimum(light_idx, ft.n))
+    rows = np.flatnonzero((r > 0) & lit)
+    if rows.size == 0:
+        return
+    r = r[rows].astype(np.float64)
+    li = np.take(light_idx, rows)
+    x = np.take(position, rows if point_idx is None else np.take(point_idx, rows), axis=0).astype(np.float64)
+    y = np.take(_field(lights, "oriented_position"), li, axis=0).astype(np.float64)
+    n_y = np.take(_field(lights, "oriented_normal"), li, axis=0).astype(np.float64)
+    c = y - r[:, None] * n_y                                # c = y - r n_y
+    a = c - x
+    d = np.maximum(np.linalg.norm(a, axis=1), 1e-30)
+    a /= d[:, None]
+    v = y - x
+    v /= np.maximum(np.linalg.norm(v, axis=1, keepdims=True), 1e-30)
+    perp = v - np.einsum("ij,ij->i", v, a)[:, None] * a     # sin(theta) u
+    sin_t = np.linalg.norm(perp, axis=1)
+    u = perp / np.maximum(sin_t, 1e-30)[:, None]
+    sin_p = np.minimum(sin_t * d / np.sqrt(d * d + r * r), 1 - 1e-12)   # sin(theta') = sin(theta) d / sqrt(d^2 + r^2)
+    yp = c + (d * sin_p / np.sqrt(1 - sin_p * sin_p))[:, None] * u       # y' = c + d tan(theta') u
+    v = yp - x
+    dist = np.linalg.norm(v, axis=1)
+    wi[rows] = v / np.maximum(dist, 1e-30)[:, None]
+    tfar[rows] = dist - float(ray_offset)                 # tfar = |y' - x| - offset
 
 
 def light_factors(lights, light_idx, direction) -> np.ndarray | None:

@@ -231,3 +231,47 @@ def test_cached_visibility_grid_is_valid_across_soft_falloff(tmp_path):
         finally:
             r.close()
         assert_within_cut_bound(result, reference, "cached grid across the sphere fields")
+
+
+@pytest.mark.parametrize("d", [0.45, 0.8, 2.0])
+def test_soft_falloff_shadow_rays_end_on_the_disk(d):
+    """sphere_lights.soft_falloff_rays: the shadow rays of a Soft Falloff
+    sphere's lights end on Cycles' disk (radius r through the centre,
+    facing x), the centre's direction on the centre, and the sphere's light
+    (each light's solid angle, cos_l dA / dist^2) spreads over the disk's
+    cone uniformly in solid angle, as the disk's uniform radiance does:
+    the share within angle phi of the axis is (1 - cos phi) / (1 - cos
+    phi_max). Lights without Soft Falloff keep their rays."""
+    from lightcuts_core.sphere_lights import soft_falloff_rays
+    r, centre = 0.3, np.array([0.2, -0.1, 1.0])
+    lights = _lights(*zip(_sphere_fields(centre, r, (1, 1, 1), True, n=20000, seed=3)))
+    x = (centre + d * np.array([0.6, 0.0, -0.8])).astype(np.float32)[None]
+    y = lights["oriented_position"].astype(np.float64)
+    n_y = lights["oriented_normal"].astype(np.float64)
+    v = y - x
+    dist = np.linalg.norm(v, axis=1)
+    cos_l = -np.einsum("ij,ij->i", n_y, v) / dist
+    lit = cos_l > 0
+    idx = np.arange(y.shape[0])
+    wi = (v / dist[:, None]).astype(np.float32)
+    tfar = dist.astype(np.float32)
+    soft_falloff_rays(x, np.zeros(idx.size, np.int64), lights, idx, wi, tfar, lit, 0.0)
+    end = x.astype(np.float64) + wi * tfar[:, None].astype(np.float64)
+    axis = (centre - x[0]) / np.linalg.norm(centre - x[0])
+    on = end[lit] - centre
+    assert np.abs(on @ axis).max() < 1e-4                          # in the disk's plane
+    assert np.linalg.norm(on, axis=1).max() <= r * (1 + 1e-4)      # within its radius
+    assert np.linalg.norm(on, axis=1).max() > 0.98 * r             # the silhouette reaches the rim
+    np.testing.assert_allclose(end[~lit], y[~lit], atol=1e-5)      # (no M*G: untouched)
+    # solid angle of the sphere's light by the angle of its ray's end from the axis
+    w = (cos_l * 4 * math.pi * r * r / y.shape[0] / dist ** 2)[lit]
+    cos_end = (end[lit] - x[0]) @ axis / np.linalg.norm(end[lit] - x[0], axis=1)
+    cos_max = d / math.sqrt(d * d + r * r)
+    for frac in (0.25, 0.5, 0.75):
+        cos_phi = 1 - frac * (1 - cos_max)
+        np.testing.assert_allclose(w[cos_end >= cos_phi].sum() / w.sum(), frac, atol=0.02)
+    # without Soft Falloff the rays are the sphere's
+    hard = dict(lights, sphere_disk=np.zeros(1, np.int32))
+    wi2, tfar2 = (v / dist[:, None]).astype(np.float32), dist.astype(np.float32)
+    soft_falloff_rays(x, np.zeros(idx.size, np.int64), hard, idx, wi2, tfar2, lit, 0.0)
+    np.testing.assert_array_equal(tfar2, dist.astype(np.float32))
