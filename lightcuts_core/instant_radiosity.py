@@ -567,8 +567,9 @@ def clamp_distance(vpls: VPLs, scene, fraction: float = 0.02, mode: str = "diago
 # only) are traced for one VPL in `stride` (stride = ceil(N / FAR_VPLS))
 # and weighted by stride: a systematic sample of the VPLs, so the total is
 # unbiased over the stride's offsets (exact summed over them). The near
-# pairs, which hold all of the removed light, are traced for every VPL.
-# (conference 160x120, 256 points x 32,301 VPLs: 0.45 CPU s, 10.15% removed,
+# pairs, which hold all of the removed light, are traced for every VPL,
+# found in a grid of cells of side d_min (_probe_pairs).
+# (conference 160x120, 256 points x 32,301 VPLs: 0.23 CPU s, 10.15% removed,
 # against 2.00 s for every pair; tools/bench/clamp_probe.py, docs/PERFORMANCE.md)
 FAR_VPLS = 2048
 
@@ -622,18 +623,11 @@ def clamped_energy_sums(points_position, points_normal, points_diffuse, vpls: VP
     far_traced = (np.arange(n_v) % stride) == (int(far_offset) % stride)   # (N,) bool
     # K_pv = sum_c w_c rho_pc J_vc / pi: luminance of the colour product
     j_lum = vpls.intensity.astype(np.float64) * _LUM64                 # (N,3)
-    rows = max(1, int(block_pairs) // n_v)
     total = 0.0
     removed = 0.0
-    for a in range(0, n_p, rows):
-        b = min(n_p, a + rows)
-        w = vpls.position[None, :, :] - x[a:b, None, :]                # (B,N,3) x -> VPL
-        d2 = np.einsum("ijk,ijk->ij", w, w)                            # (B,N)
-        # traced: every near pair, the far pairs of one VPL in `stride`
-        pt, vl = np.nonzero((d2 < d_min2) | far_traced[None, :])
-        w = w[pt, vl].astype(np.float64)
-        d2 = d2[pt, vl].astype(np.float64)
-        pt = pt + a
+    for pt, vl, w, d2 in _probe_pairs(x, vpls.position, d_min, far_traced, stride, int(block_pairs)):
+        w = w.astype(np.float64)
+        d2 = d2.astype(np.float64)
         d = np.sqrt(d2)
         inv_d = np.divide(1.0, d, out=np.zeros_like(d), where=d > 0)
         w *= inv_d[:, None]
@@ -655,3 +649,58 @@ def clamped_energy_sums(points_position, points_normal, points_diffuse, vpls: VP
         total += float(exact[near].sum()) + stride * float(exact[~near].sum())
         removed += float((exact[near] - cc_v[near] / d_min2).sum())    # C - C', d < d_min
     return removed, total
+
+
+_NEIGHBOURS = np.array([(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)], np.int64)  # (27,3)
+
+
+def _probe_pairs(x, vpl_position, d_min, far_traced, stride, block_pairs):
+    """The probe's traced (point, VPL) pairs in chunks of about block_pairs:
+    yields (pt (M,) int64, vl (M,) int64, w (M,3) float32 = p_v - x_pt,
+    d2 (M,) float32 = |w|^2). stride 1: every pair, point rows at a time.
+    Else every pair with d2 < d_min^2 (found in a grid of cells of side
+    d_min: such a VPL lies in one of the 27 cells around the point's) and
+    the pairs of the VPLs far_traced (N,) with d2 >= d_min^2."""
+    n_p, n_v = x.shape[0], vpl_position.shape[0]
+    d_min2 = float(d_min) ** 2          # (compared in float64, as the caller's near / far)
+    lo = np.minimum(x.min(0), vpl_position.min(0)).astype(np.float64)
+    extent = np.maximum(x.max(0), vpl_position.max(0)).astype(np.float64) - lo
+    cells = np.prod(extent / float(d_min) + 3) if d_min2 > 0 else 0.0
+    if stride == 1 or cells > 2.0 ** 60:
+        # every pair (stride 1), or too many cells for an int64 key: the
+        # pairs of all VPLs, point rows at a time, filtered
+        rows = max(1, block_pairs // n_v)
+        for a in range(0, n_p, rows):
+            w = (vpl_position[None, :, :] - x[a:a + rows, None, :]).reshape(-1, 3)   # x -> VPL
+            d2 = np.einsum("ij,ij->i", w, w)
+            pv = np.arange(w.shape[0])
+            keep = np.flatnonzero((d2.astype(np.float64) < d_min2) | far_traced[pv % n_v])
+            yield a + keep // n_v, keep % n_v, w[keep], d2[keep]
+        return
+    pt = vl = np.zeros(0, np.int64)
+    if d_min2 > 0:
+        cell_v = np.floor((vpl_position - lo) / float(d_min)).astype(np.int64) + 1   # (N,3), >= 1
+        cell_x = np.floor((x - lo) / float(d_min)).astype(np.int64) + 1              # (P,3)
+        dims = np.maximum(cell_v.max(0), cell_x.max(0)) + 2
+        key = lambda c: (c[..., 0] * dims[1] + c[..., 1]) * dims[2] + c[..., 2]     # a cell's index
+        order = np.argsort(key(cell_v), kind="stable")
+        sorted_keys = key(cell_v)[order]
+        around = key(cell_x[:, None, :] + _NEIGHBOURS[None])                          # (P,27)
+        start = np.searchsorted(sorted_keys, around, side="left").ravel()
+        count = np.searchsorted(sorted_keys, around, side="right").ravel() - start
+        pt = np.repeat(np.repeat(np.arange(n_p), _NEIGHBOURS.shape[0]), count)
+        # the j-th VPL of each cell's run: start + j
+        j = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
+        vl = order[np.repeat(start, count) + j]
+    far_v = np.flatnonzero(far_traced)
+    pt = np.concatenate([pt, np.repeat(np.arange(n_p), far_v.size)])
+    vl = np.concatenate([vl, np.tile(far_v, n_p)])
+    n_near = pt.size - n_p * far_v.size
+    for a in range(0, pt.size, block_pairs):
+        p_, v_ = pt[a:a + block_pairs], vl[a:a + block_pairs]
+        w = vpl_position[v_] - x[p_]
+        d2 = np.einsum("ij,ij->i", w, w)
+        near = d2.astype(np.float64) < d_min2
+        # near candidates: only d2 < d_min^2; far ones: only d2 >= d_min^2 (no pair twice)
+        keep = np.where(np.arange(a, a + p_.size) < n_near, near, ~near)
+        yield p_[keep], v_[keep], w[keep], d2[keep]

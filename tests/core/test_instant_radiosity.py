@@ -409,6 +409,12 @@ def test_clamped_energy_fraction():
             assert total != pytest.approx(exact_total, rel=1e-6)   # (a sample, not the sum)
             assert total == pytest.approx(exact_total, rel=0.1)
         assert np.mean([t for _, t in sums]) == pytest.approx(exact_total, rel=1e-6)
+        # a clamp too small for the grid's int64 cell keys: the pairs of
+        # every VPL filtered instead, the same sampled far pairs
+        tiny = ir.clamped_energy_sums(x, NORMALS, rho_x, vpls, tracer, 1e-7, far_vpls=750)
+        none = ir.clamped_energy_sums(x, NORMALS, rho_x, vpls, tracer, 0.0, far_vpls=750)
+        assert tiny[0] == none[0] == 0.0
+        assert tiny[1] == pytest.approx(none[1], rel=1e-12) and tiny[1] == pytest.approx(sums[0][1], rel=0.1)
         # the default (s = 2 here) within 3% of the exact fraction
         assert ir.clamped_energy_fraction(x, NORMALS, rho_x, vpls, tracer, 0.2) == pytest.approx(want, rel=0.03)
     finally:
