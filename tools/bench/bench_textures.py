@@ -9,10 +9,16 @@ against the same node programs with the plain colours and no normal map
 ("plain nodes": the same Diffuse and Glossy (GGX) BSDF nodes, so only
 the textures, the normal map and their nodes differ).
 
-    .venv/bin/python tools/bench/bench_textures.py [--width 320 --height 240] [--lights 1000] [--repeat 2] [--split] [--threads N]
+    .venv/bin/python tools/bench/bench_textures.py [--width 320 --height 240] [--lights 1000] [--repeat 2] [--split]
+        [--threads N] [--glossy-samples N] [--per-pixel]
 
 (--split: also textures only and the normal map only; --threads: tile
-threads, default one per core.) Every render uses
+threads, default one per core; --glossy-samples: RenderSettings.glossy_samples,
+default the engine's (the GGX lobes of the node programs get the glossy
+bounce, the plain scene's Phong lobes do not); --per-pixel: also plain nodes
+and the normal map only with a cut per pixel (block cuts off), whose cut
+sizes are what the image itself asks for: what block cuts add on top is
+their bounds' and splits' doing.) Every render uses
 the same settings (block cuts, visibility grid off so no cache is
 involved, worker processes off: the shading points are made in this
 process either way). The times are the render's wall times and process
@@ -22,6 +28,7 @@ CPU, best of --repeat, the scenes interleaved (the machine's load drifts).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import time
 
@@ -161,18 +168,30 @@ def main(argv=None):
                     help="also render textures only and the normal map only")
     ap.add_argument("--threads", type=int, default=None,
                     help="tile threads (default: one per core)")
+    ap.add_argument("--glossy-samples", type=int, default=None,
+                    help="RenderSettings.glossy_samples (default: the engine's)")
+    ap.add_argument("--per-pixel", action="store_true",
+                    help="also plain nodes and the normal map only with a cut per pixel")
     args = ap.parse_args(argv)
-    settings = RenderSettings(visibility_grid=False, processes=False, threads=args.threads)
+    extra = {} if args.glossy_samples is None else {"glossy_samples": args.glossy_samples}
+    settings = RenderSettings(visibility_grid=False, processes=False, threads=args.threads, **extra)
+    per_pixel = dataclasses.replace(settings, block_cuts=False)
     names = list(VARIANTS)[:3] + (list(VARIANTS)[3:] if args.split else [])
+    runs = {name: (name, settings) for name in names}
+    if args.per_pixel:
+        for name in ("plain nodes", "normal map only"):
+            runs[name + ", per pixel"] = (name, per_pixel)
+        names += [name + ", per pixel" for name in ("plain nodes", "normal map only")]
     scenes = {}
-    for name in names:
+    for name in dict.fromkeys(variant for variant, _ in runs.values()):
         scene = testscenes.room_with_point_lights(args.lights, args.width, args.height)
         scenes[name] = scene if VARIANTS[name] is None else textured(scene, *VARIANTS[name])
     # interleaved (plain, plain nodes, textured, ...): the machine's load drifts
     best, cpus = {}, {name: [] for name in names}
     for _ in range(args.repeat):
         for name in names:
-            t, spent, result, cpu = timed_render(scenes[name], settings, 1)
+            variant, run_settings = runs[name]
+            t, spent, result, cpu = timed_render(scenes[variant], run_settings, 1)
             cpus[name].append(cpu)
             if name not in best or t < best[name][0]:
                 best[name] = (t, spent, result)
@@ -185,10 +204,18 @@ def main(argv=None):
     cpu = {name: min(c) for name, c in cpus.items()}
     print(f"process CPU (all threads; steadier than wall time on a shared machine), best of {args.repeat}: "
           + ", ".join(f"{name} {cpu[name]:.2f} s" for name in names))
+    block_names = [name for name in names if not name.endswith("per pixel")]
     for base in ("plain", "plain nodes"):
         print(f"overhead (target <= 15%) against {base}: "
               + ", ".join(f"{name} {100 * (cpu[name] - cpu[base]) / cpu[base]:+.1f}%"
-                          for name in names if name not in ("plain", base)))
+                          for name in block_names if name not in ("plain", base)))
+    if args.per_pixel:
+        c, n = best["plain nodes, per pixel"][2].stats, best["normal map only, per pixel"][2].stats
+        cb, nb = best["plain nodes"][2].stats, best["normal map only"][2].stats
+        print(f"normal map only against plain nodes, shadow rays/px: per pixel "
+              f"{100 * (n.shadow_rays_per_pixel / c.shadow_rays_per_pixel - 1):+.1f}% (what the image asks for), "
+              f"block cuts {100 * (nb.shadow_rays_per_pixel / cb.shadow_rays_per_pixel - 1):+.1f}%; CPU per pixel "
+              f"{100 * (cpu['normal map only, per pixel'] / cpu['plain nodes, per pixel'] - 1):+.1f}%")
     print("every run: " + "; ".join(f"{name} " + ", ".join(f"{c:.2f}" for c in cpus[name]) for name in names))
 
 
