@@ -5,11 +5,15 @@ every shading point of a block: a node's error bound is computed once for the
 whole block (``group_upper_bound_mg``: a bound over the block's box of
 positions and cones of normals and mirror directions) and the block's cut is
 refined until every node's bound is at most ``error`` times the *smallest*
-estimate among the block's points, so Walter's criterion holds at every point.
+estimate among the block's points, each divided by the point's material
+scale s_p <= 1 (its albedo's share of the block's largest, _material_scale:
+s_p times the block bound bounds the point), so Walter's criterion holds at
+every point and a textured block's threshold follows its irradiance, not
+its darkest texel.
 Every point still evaluates every node of its cut with its own shading and
 shadow ray, so the error guarantee of Lightcuts is kept (unlike Walter's
 reconstruction cuts). A block that is no longer coherent -- while still
-refining, its darkest point's estimate is below ``coherence`` times its mean
+refining, its darkest point's estimate (over s_p) is below ``coherence`` times its mean
 (its threshold would be set by that point for all the others), or its cut
 reached ``split_cut`` nodes -- is split into its 4 quadrants, down to single
 pixels. The quadrants inherit its cut and its block bounds (a bound over a
@@ -119,6 +123,9 @@ class _Groups:
         self.active = np.zeros(0, bool)
         self.geom = {}  # "cells" (G, BLOCK_CELLS) with the visibility grid
         self.table = np.zeros((0, _G_COLS), np.float32)
+        # (P,) float32: each point's material scale in its (active) block,
+        # _material_scale; 1 for a block of one point
+        self.scale = np.ones(points.position.shape[0], np.float32)
 
     def add(self, start, end, level, code):
         """Append groups; returns their ids."""
@@ -136,8 +143,11 @@ class _Groups:
         # (a block of one point is bounded as that point, bounds.error_bound
         # in _group_errors: its row is never read and stays 0)
         multi = np.flatnonzero(end - start > 1)
+        rep, within = _expand(start, end - start)
+        idx = start[rep] + within
         if multi.size:
             t[multi] = self._rows(start[multi], end[multi])
+        self.scale[idx] = _material_scale(self.points, idx, t[rep], (end - start)[rep] == 1)
         self.table = np.concatenate([self.table, t])
         if self.point_cell is not None:
             rep, within = _expand(start, end - start)
@@ -197,6 +207,39 @@ class _Groups:
         t[:, _G_NMAX] = np.maximum.reduceat(np.where(glossy, expo, 0), run)
         t[:, _G_GLOSSY] = (t[:, _G_SPECULAR].max(axis=1) > 0) | (t[:, _G_GGX] > 0)
         return t
+
+
+# A point's material scale s_p is rounded up by this factor (float32 quotients).
+SCALE_INFLATE = np.float32(1 + 1e-6)
+
+
+def _material_scale(points, idx, rows, single):
+    """(N,) float32 material scale s_p of the points idx (N,) in their
+    blocks (rows (N, _G_COLS) their blocks' table rows; single (N,) bool:
+    a block of one point, s = 1): the smallest s with rho_d(p) <= s max
+    rho_d and, for a Phong point, rho_s(p) <= s max rho_s over the block,
+    per channel (0 / 0 = 0); 1 for a GGX point (its Fresnel bound's
+    coefficients are not scaled).
+
+    A block's bound of a node is linear in the block's maximum albedos with
+    non-negative factors (group_upper_bound_mg: max rho_d / pi times the
+    receiver cosine's and G's bounds, plus max rho_s times the lobe's), so
+    s_p times it bounds M*G at p; Walter's criterion at every point of the
+    block, s_p bound <= error * L_p, is bound <= error * min_p(L_p / s_p)
+    (BlockCuts.thresholds): a textured block's threshold is set by its
+    darkest irradiance, not by its darkest texel against its brightest."""
+    def ratio(values, col):
+        top = rows[:, col]
+        return np.max(np.divide(values, top, out=np.zeros_like(values), where=top > 0), axis=1)
+    s = ratio(np.take(points.diffuse, idx, axis=0), _G_DIFFUSE)
+    phong = np.take(points.phong, idx)
+    if phong.any():
+        s = np.maximum(s, np.where(phong, ratio(np.take(points.specular, idx, axis=0), _G_SPECULAR), 0))
+    if points.ggx_lobe is not None:
+        s[np.take(points.ggx_lobe, idx)] = 1
+    s = np.minimum(s * SCALE_INFLATE, 1)
+    s[single] = 1
+    return s.astype(np.float32)
 
 
 def _block_cells(cell, run, n_runs):
@@ -652,17 +695,25 @@ class BlockCuts(CutRefinement):
         groups = self.groups
         with self.timer("cut_selection"):
             self.n_groups = n_groups = groups.start.size
-            self.lum = lum = luminance(self.radiance)
+            self.lum = luminance(self.radiance)
+            # max(L_p, floor) / s_p: Walter's criterion at every point of a
+            # block, s_p bound <= error max(L_p, floor) (_material_scale)
+            lum = self._scaled_lum()
             act = np.flatnonzero(groups.active)
             act = act[np.argsort(groups.start[act])]
             threshold = np.full(n_groups, np.inf, np.float32)
             lum_min = np.minimum.reduceat(lum, groups.start[act])
-            threshold[act] = cut_threshold(self.error, lum_min, self.floor)
+            threshold[act] = cut_threshold(self.error, lum_min, 0.0)  # error * min_p max(L_p, floor) / s_p
             self.uneven = np.zeros(n_groups, bool)
             lum_mean = np.add.reduceat(lum, groups.start[act]) / (groups.end[act] - groups.start[act])
             self.uneven[act] = lum_min < self.coherence * lum_mean
         self.threshold = threshold
         return threshold
+
+    def _scaled_lum(self):
+        """(P,) max(L_p, floor) / s_p (s_p = 0: a black point, L_p = 0)."""
+        scale = self.groups.scale
+        return floored(self.lum, self.floor) / np.maximum(scale, np.float32(1e-30))
 
     def frontier(self):
         return self.e_g, self.e_err
@@ -748,7 +799,7 @@ class BlockCuts(CutRefinement):
             # the quadrant's own threshold (>= its parent's) cannot settle
             # with it are bounded exactly for the quadrant.
             n_err = s_err[rep_e]
-            lum_new = floored(_run_min(self.lum, c_start[nonempty], c_end[nonempty]), self.floor)
+            lum_new = _run_min(self._scaled_lum(), c_start[nonempty], c_end[nonempty])  # (the quadrants' scales)
             exact = np.flatnonzero(n_err > self.error * lum_new[child - new_ids[0]])
         if exact.size:
             n_err[exact] = self._errors(n_g[exact], n_node[exact])

@@ -129,3 +129,66 @@ def test_lazy_bounds_in_block_cuts(monkeypatch, tmp_path, grid):
     assert cut_exact <= cut_lazy * 1.001 and cut_lazy <= 1.01 * cut_exact
     assert_within_cut_bound(runs["lazy"], renderer.render(RenderSettings(reference=True, threads=1)))
 
+
+
+def _checker_floor(dark):
+    """The mixed-lights room (48 x 36) with every material a Diffuse BSDF
+    node of its own colour, times a fine checker on the floor (UV = x, y in
+    metres, 64 texels per metre, Closest: neighbouring pixels differ) of
+    1 and `dark` (1: one colour)."""
+    from lightcuts_core import shader_nodes as sn
+    from lightcuts_core.textures import ImageTexture
+    scene = testscenes.room_with_mixed_lights(n_omni=60, n_oriented=60, n_sun=8, n_sky=64, width=48, height=36)
+    n = 64
+    i, j = np.meshgrid(np.arange(n), np.arange(n))
+    px = np.ones((n, n, 4), np.float32)
+    px[..., :3] = np.where(((i + j) % 2 == 1)[..., None], np.float32(dark), np.float32(1))
+    scene.corner_attributes = {"uv:": scene.tri_vertices[:, :, :2].copy()}
+    scene.textures = [ImageTexture("checker", px)]
+    programs = []
+    for m, colour in enumerate(scene.mat_diffuse):
+        rgb = [float(c) for c in colour]
+        ops = [sn.Op("attribute", 0, [], {"name": "uv:"}),
+               sn.Op("tex_image", 1, [0], {"texture": 0, "interpolation": "Closest", "extension": "REPEAT"}),
+               sn.Op("mix", 3, [[1.0], rgb, 1], {"data_type": "RGBA", "blend": "MULTIPLY"}),
+               sn.Op("bsdf_diffuse", 4, [3 if m == 0 else rgb, None])]
+        programs.append(sn.Program(ops, 5, 4, ["uv:"], [0]).to_json())
+    scene.mat_program = tuple(programs)
+    return scene.validate()
+
+
+@pytest.fixture(scope="module")
+def checkered():
+    renderers = {dark: Renderer(_checker_floor(dark)) for dark in (1.0, 0.4)}
+    yield renderers
+    for r in renderers.values():
+        r.close()
+
+
+def test_textured_blocks_keep_the_guarantee(checkered):
+    """A block's threshold is error x min over its points of L_p / s_p
+    (blockcuts._material_scale): with the floor's albedo varying pixel to
+    pixel, every pixel is still within its cut's bound, and error 0 is the
+    exact reference."""
+    renderer = checkered[0.4]
+    reference = renderer.render(RenderSettings(reference=True, processes=False))
+    assert_within_cut_bound(renderer.render(_block("default", max_cut=10 ** 7, processes=False)), reference)
+    exact = renderer.render(_block("default", error=0.0, max_cut=10 ** 7, processes=False))
+    np.testing.assert_allclose(exact.radiance, reference.radiance, rtol=1e-5,
+                               atol=1e-6 * reference.radiance.max())
+
+
+def test_textured_block_threshold_follows_the_irradiance(checkered):
+    """The floor's checker (albedo 1 and 0.4 in neighbouring pixels) does
+    not change the light the floor receives: its blocks' cuts are those of
+    the one-colour floor (the block bound scales with the block's largest
+    albedo, the threshold with each point's estimate over its albedo's
+    share of it). With the darkest estimate alone as the threshold, the
+    checkered floor's blocks were uneven and split: mean block side 1.79
+    pixels against the one-colour floor's 2.14 (the cuts 0.99x as large:
+    the pixels' own cuts instead, their bounds per pixel)."""
+    settings = _block("default", max_cut=10 ** 7, processes=False)
+    plain, checker = (checkered[d].render(settings) for d in (1.0, 0.4))
+    hit = plain.alpha > 0
+    assert checker.cut_size[hit].mean() <= 1.02 * plain.cut_size[hit].mean()
+    assert checker.block_size[hit].mean() >= 0.99 * plain.block_size[hit].mean()
