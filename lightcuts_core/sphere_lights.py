@@ -153,6 +153,9 @@ def apply_factors(g, wx, wy, wz, dist, cos_l, lights, light_idx) -> None:
         g *= spot
 
 
+SOFT_RAY_MIN = 0.3   # r / |y - x| below which a Soft Falloff light's shadow ray stays on the sphere
+
+
 def soft_falloff_rays(position, point_idx, lights, light_idx, wi, tfar, lit, ray_offset) -> None:
     """Shadow rays of Soft Falloff spheres' lights end on Cycles' disk: for
     the pairs (point_idx (R,) into position (P,3), oriented light_idx (R,))
@@ -171,29 +174,41 @@ def soft_falloff_rays(position, point_idx, lights, light_idx, wi, tfar, lit, ray
     if ft is None or ft.soft_r is None or not light_idx.size:
         return
     r = np.take(ft.soft_r, np.minimum(light_idx, ft.n))
-    rows = np.flatnonzero((r > 0) & lit)
+    # (only where r > SOFT_RAY_MIN |y - x|: farther, the disk's ray is the
+    # sphere's to within sin(theta') / sin(theta) - 1 < 0.5%)
+    near = r > np.float32(SOFT_RAY_MIN) * tfar
+    near &= lit
+    rows = np.flatnonzero(near)
     if rows.size == 0:
         return
-    r = r[rows].astype(np.float64)
+    r = r[rows]
     li = np.take(light_idx, rows)
-    x = np.take(position, rows if point_idx is None else np.take(point_idx, rows), axis=0).astype(np.float64)
-    y = np.take(_field(lights, "oriented_position"), li, axis=0).astype(np.float64)
-    n_y = np.take(_field(lights, "oriented_normal"), li, axis=0).astype(np.float64)
-    c = y - r[:, None] * n_y                                # c = y - r n_y
+    x = np.take(position, rows if point_idx is None else np.take(point_idx, rows), axis=0)
+    y = np.take(_field(lights, "oriented_position"), li, axis=0)
+    c = np.take(_field(lights, "oriented_normal"), li, axis=0)
+    c *= -r[:, None]
+    c += y                                                  # c = y - r n_y
     a = c - x
-    d = np.maximum(np.linalg.norm(a, axis=1), 1e-30)
-    a /= d[:, None]
+    d2 = np.einsum("ij,ij->i", a, a)
+    d = np.sqrt(d2)
+    a /= np.maximum(d, EPS)[:, None]                        # axis x -> c
     v = y - x
-    v /= np.maximum(np.linalg.norm(v, axis=1, keepdims=True), 1e-30)
-    perp = v - np.einsum("ij,ij->i", v, a)[:, None] * a     # sin(theta) u
-    sin_t = np.linalg.norm(perp, axis=1)
-    u = perp / np.maximum(sin_t, 1e-30)[:, None]
-    sin_p = np.minimum(sin_t * d / np.sqrt(d * d + r * r), 1 - 1e-12)   # sin(theta') = sin(theta) d / sqrt(d^2 + r^2)
-    yp = c + (d * sin_p / np.sqrt(1 - sin_p * sin_p))[:, None] * u       # y' = c + d tan(theta') u
-    v = yp - x
-    dist = np.linalg.norm(v, axis=1)
-    wi[rows] = v / np.maximum(dist, 1e-30)[:, None]
-    tfar[rows] = dist - float(ray_offset)                 # tfar = |y' - x| - offset
+    v /= np.maximum(np.sqrt(np.einsum("ij,ij->i", v, v)), EPS)[:, None]
+    perp = np.einsum("ij,ij->i", v, a)[:, None] * a
+    np.subtract(v, perp, out=perp)                          # sin(theta) u
+    sin_t = np.sqrt(np.einsum("ij,ij->i", perp, perp))
+    d2 += r * r
+    sin_p = sin_t * d / np.sqrt(d2)                         # sin(theta') = sin(theta) d / sqrt(d^2 + r^2)
+    np.minimum(sin_p, np.float32(0.999999), out=sin_p)
+    # y' = c + d tan(theta') u, u = perp / sin(theta)
+    k = d * sin_p / (np.sqrt(1 - sin_p * sin_p) * np.maximum(sin_t, EPS))
+    perp *= k[:, None]
+    perp += c
+    perp -= x                                               # y' - x
+    dist = np.sqrt(np.einsum("ij,ij->i", perp, perp))
+    perp /= np.maximum(dist, EPS)[:, None]
+    wi[rows] = perp
+    tfar[rows] = dist - np.float32(ray_offset)              # tfar = |y' - x| - offset
 
 
 def light_factors(lights, light_idx, direction) -> np.ndarray | None:

@@ -233,16 +233,17 @@ def test_cached_visibility_grid_is_valid_across_soft_falloff(tmp_path):
         assert_within_cut_bound(result, reference, "cached grid across the sphere fields")
 
 
-@pytest.mark.parametrize("d", [0.45, 0.8, 2.0])
+@pytest.mark.parametrize("d", [0.45, 0.8, 4.0])
 def test_soft_falloff_shadow_rays_end_on_the_disk(d):
     """sphere_lights.soft_falloff_rays: the shadow rays of a Soft Falloff
     sphere's lights end on Cycles' disk (radius r through the centre,
-    facing x), the centre's direction on the centre, and the sphere's light
-    (each light's solid angle, cos_l dA / dist^2) spreads over the disk's
-    cone uniformly in solid angle, as the disk's uniform radiance does:
-    the share within angle phi of the axis is (1 - cos phi) / (1 - cos
-    phi_max). Lights without Soft Falloff keep their rays."""
-    from lightcuts_core.sphere_lights import soft_falloff_rays
+    facing x), the silhouette on its rim, and the sphere's light (each
+    light's solid angle, cos_l dA / dist^2) spreads over the disk's cone
+    uniformly in solid angle, as the disk's uniform radiance does: the
+    share within angle phi of the axis is (1 - cos phi) / (1 - cos
+    phi_max). Farther than r / SOFT_RAY_MIN (d = 4 m) and without Soft
+    Falloff the rays keep the sphere's ends."""
+    from lightcuts_core.sphere_lights import SOFT_RAY_MIN, soft_falloff_rays
     r, centre = 0.3, np.array([0.2, -0.1, 1.0])
     lights = _lights(*zip(_sphere_fields(centre, r, (1, 1, 1), True, n=20000, seed=3)))
     x = (centre + d * np.array([0.6, 0.0, -0.8])).astype(np.float32)[None]
@@ -257,6 +258,10 @@ def test_soft_falloff_shadow_rays_end_on_the_disk(d):
     tfar = dist.astype(np.float32)
     soft_falloff_rays(x, np.zeros(idx.size, np.int64), lights, idx, wi, tfar, lit, 0.0)
     end = x.astype(np.float64) + wi * tfar[:, None].astype(np.float64)
+    if r < SOFT_RAY_MIN * (d - r):
+        np.testing.assert_allclose(end, y, atol=1e-5)
+        return
+    assert r > SOFT_RAY_MIN * math.sqrt(d * d - r * r)            # (every lit light's ray moves)
     axis = (centre - x[0]) / np.linalg.norm(centre - x[0])
     on = end[lit] - centre
     assert np.abs(on @ axis).max() < 1e-4                          # in the disk's plane

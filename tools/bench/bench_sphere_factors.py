@@ -2,12 +2,14 @@
 (lightcuts_core.sphere_lights): the same pairs shaded with the factors
 (Scene.sphere_first/count set) and without (count 0), in one run.
 
-    .venv/bin/python tools/bench/bench_sphere_factors.py [--pairs 2000000] [--repeat 3]
+    .venv/bin/python tools/bench/bench_sphere_factors.py [--pairs 2000000] [--repeat 3] [--rays]
 
 The core test scene of tests/core/test_sphere_lights.py (a soft sphere and a
 spot sphere, 1,024 oriented lights each) shaded at random floor points:
 prints the best seconds of each and their ratios, and of the same spheres
-with Soft Falloff only (no cone: Blender's default point light).
+with Soft Falloff only (no cone: Blender's default point light). --rays:
+shading.eval_mg_rays instead (what the shadow rays are formed by: with
+Soft Falloff their ends moved onto the disk, sphere_lights.soft_falloff_rays).
 """
 
 from __future__ import annotations
@@ -22,13 +24,14 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "tests", "core"))
 
-from lightcuts_core.shading import eval_mg  # noqa: E402
+from lightcuts_core.shading import eval_mg, eval_mg_rays  # noqa: E402
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--pairs", type=int, default=2_000_000)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--rays", action="store_true", help="time shading.eval_mg_rays (the shadow rays' M*G and ends)")
     args = ap.parse_args(argv)
     from test_sphere_lights import _floor_points, _scene_with_spheres
     scene = _scene_with_spheres()
@@ -43,7 +46,10 @@ def main(argv=None):
     for name, s in (("without factors", plain), ("with factors", scene),
                     ("Soft Falloff only", soft_only)) * args.repeat:
         t0 = time.perf_counter()
-        eval_mg("oriented", points, pt, s, li)
+        if args.rays:
+            eval_mg_rays("oriented", points, pt, s, li, 1e-4)
+        else:
+            eval_mg("oriented", points, pt, s, li)
         best[name] = min(best.get(name, np.inf), time.perf_counter() - t0)
     for name, t in best.items():
         print(f"{name}: {t:.3f} s for {args.pairs:,} pairs ({1e9 * t / args.pairs:.1f} ns/pair)")
