@@ -60,21 +60,9 @@ def _scene(rough):
 
 
 def _cycles(rough, samples, path):
-    import bpy
     import specular_scenes
-    from tools.bench.cycles_reference import read_rgb, write_rgb
-    if os.path.exists(path):
-        return read_rgb(path)
-    images = []
-    for seed in (1, 2):
-        scene = _scene(rough)
-        specular_scenes.cycles_settings_specular(scene, samples // 2, seed)
-        scene.render.filepath = path + f".seed{seed}.exr"
-        bpy.ops.render.render(write_still=True)
-        images.append(read_rgb(scene.render.filepath))
-    ref = 0.5 * (images[0] + images[1])
-    write_rgb(path, ref, {"lightcuts:samples": samples})
-    return ref
+    from tools.bench.cycles_reference import two_seed_reference
+    return two_seed_reference(lambda: _scene(rough), specular_scenes.cycles_settings_specular, samples, path)
 
 
 def _lightcuts(rough, threshold, out, glossy_samples=None):
@@ -149,25 +137,8 @@ def _plate_mask(rough):
     engine's Material Index pass would need a pass index; ray-cast here)."""
     if rough in _PLATE:
         return _PLATE[rough]
-    import bpy
-    from mathutils import Vector
-    scene = _scene(rough)
-    cam = scene.camera
-    w, h = scene.render.resolution_x, scene.render.resolution_y
-    depsgraph = bpy.context.evaluated_depsgraph_get()
-    frame = [cam.matrix_world @ v for v in cam.data.view_frame(scene=scene)]
-    origin = cam.matrix_world.translation
-    mask = np.zeros((h, w), bool)
-    # view_frame: top-right, bottom-right, bottom-left, top-left
-    tr, br, bl, tl = frame
-    for j in range(h):
-        for i in range(w):
-            u, v = (i + 0.5) / w, (j + 0.5) / h
-            top = tl + (tr - tl) * u
-            bottom = bl + (br - bl) * u
-            p = top + (bottom - top) * v
-            hit, _, _, _, ob, _ = scene.ray_cast(depsgraph, origin, (p - origin).normalized())
-            mask[j, i] = hit and ob is not None and ob.name == "MetalPlate"
+    from tools.bench.cycles_reference import object_mask
+    mask = object_mask(_scene(rough), "MetalPlate")
     _PLATE[rough] = mask
     return mask
 

@@ -52,21 +52,9 @@ def _scene(radius, soft):
 
 
 def _cycles(radius, soft, samples, path):
-    import bpy
     import matched_scenes
-    from tools.bench.cycles_reference import read_rgb, write_rgb
-    if os.path.exists(path):
-        return read_rgb(path)
-    images = []
-    for seed in (1, 2):
-        scene = _scene(radius, soft)
-        matched_scenes.cycles_settings(scene, samples // 2, seed)
-        scene.render.filepath = path + f".seed{seed}.exr"
-        bpy.ops.render.render(write_still=True)
-        images.append(read_rgb(scene.render.filepath))
-    ref = 0.5 * (images[0] + images[1])
-    write_rgb(path, ref, {"lightcuts:samples": samples})
-    return ref
+    from tools.bench.cycles_reference import two_seed_reference
+    return two_seed_reference(lambda: _scene(radius, soft), matched_scenes.cycles_settings, samples, path)
 
 
 def _lightcuts(radius, soft):

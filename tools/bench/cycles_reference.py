@@ -6,6 +6,8 @@ persistent data, and the Gaussian 0.01 px pixel filter, so each Cycles
 sample lands at the pixel centre like the Lightcuts engine's one sample per
 pixel. Shared by the benchmarks (gi.py, cycles.py) and the test
 references (tests/addon/matched_scenes.py, tests/data/make_cycles_refs.py).
+Also a benchmark's cached two-seed reference (two_seed_reference) and the
+mask of the pixels that see an object (object_mask).
 """
 
 from __future__ import annotations
@@ -111,3 +113,56 @@ def write_rgb(path, rgb, attributes=None) -> None:
     out.write_image(np.ascontiguousarray(rgb, np.float32))
     out.close()
     os.replace(tmp, str(path))
+
+
+def two_seed_reference(build_scene, settings, samples: int, path) -> np.ndarray:
+    """(H,W,3) float64 Cycles reference of ``build_scene()`` at ``samples``
+    samples per pixel: the mean of two renders of ``samples // 2`` samples,
+    seeds 1 and 2 (each written as ``{path}.seed{seed}.exr``), cached in
+    ``path`` (EXR, ``lightcuts:samples`` = samples in its header) and read
+    back from it when it exists.
+
+    build_scene() -> a new bpy scene (built once per seed);
+    settings(scene, samples, seed) sets its Cycles up (e.g.
+    matched_scenes.cycles_settings, specular_scenes.cycles_settings_specular).
+    """
+    import bpy
+    if os.path.exists(path):
+        return read_rgb(path)
+    images = []
+    for seed in (1, 2):
+        scene = build_scene()
+        settings(scene, samples // 2, seed)
+        scene.render.filepath = f"{path}.seed{seed}.exr"
+        bpy.ops.render.render(write_still=True)
+        images.append(read_rgb(scene.render.filepath))
+    ref = 0.5 * (images[0] + images[1])   # ref = (I_seed1 + I_seed2) / 2
+    write_rgb(path, ref, {"lightcuts:samples": samples})
+    return ref
+
+
+def object_mask(scene, object_name: str) -> np.ndarray:
+    """(H,W) bool, row 0 the image's top (as read_rgb's): the pixels whose
+    camera ray through the pixel centre first hits the object named
+    ``object_name`` (Scene.ray_cast on the evaluated depsgraph).
+
+    bpy casts one ray per call (Scene.ray_cast, BVHTree.ray_cast): the loop
+    over pixels is the API's, kept here only; a benchmark's mask, not a hot
+    path (80 x 60 rays for the specular scenes)."""
+    import bpy
+    cam = scene.camera
+    w, h = scene.render.resolution_x, scene.render.resolution_y
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    # view_frame: top-right, bottom-right, bottom-left, top-left (camera space)
+    tr, br, bl, tl = [cam.matrix_world @ v for v in cam.data.view_frame(scene=scene)]
+    origin = cam.matrix_world.translation
+    mask = np.zeros((h, w), bool)
+    for j in range(h):
+        for i in range(w):
+            u, v = (i + 0.5) / w, (j + 0.5) / h   # pixel centre, v down from the top
+            top = tl + (tr - tl) * u
+            bottom = bl + (br - bl) * u
+            p = top + (bottom - top) * v          # p = lerp(lerp(tl, tr, u), lerp(bl, br, u), v)
+            hit, _, _, _, ob, _ = scene.ray_cast(depsgraph, origin, (p - origin).normalized())
+            mask[j, i] = hit and ob is not None and ob.name == object_name
+    return mask
