@@ -2,7 +2,7 @@
 
     .venv/bin/python -m tools.bench.gi [--scale 50] [--samples 16,64,256]
         [--ref-samples 1024] [--diffuse] [--visibility-grid] [--cache DIR] [--blend FILE] [--save DIR]
-        [--vpl-clamp M] [--compensation K] [--seeds 0,1]
+        [--vpl-clamp M] [--compensation K] [--seeds 0,1] [--caustics on|off]
 
 On blend_scenes/conference.blend (24 area lights, Lightcuts light budget
 4,000; 640 x 480 at --scale 100), all in one run:
@@ -16,10 +16,12 @@ On blend_scenes/conference.blend (24 area lights, Lightcuts light budget
 2. a converged Cycles render with bounces (diffuse 4 = max bounces, glossy
    and transmission 0, no clamping, pixel-centre Gaussian 0.01 px filter as
    the Lightcuts engine's 1 sample per pixel, no denoising or adaptive
-   sampling, CPU): two seeds of --ref-samples/2 each, averaged; cached in
+   sampling, CPU; Reflective and Refractive Caustics on, Cycles' default,
+   unless --caustics off, the setting the engine renders as:
+   addon/export/light_paths.py): two seeds of --ref-samples/2 each, averaged; cached in
    --cache (default: a directory in the system's temp dir, not in the
    repository) and reused while the .blend, the scale,
-   the samples and the bounces stay the same;
+   the samples, the bounces and the caustics stay the same;
 3. Cycles with the same settings over a sweep of sample counts (another
    seed), each timed, and the relative RMSE of every image against the
    converged render: sqrt(mean (Y - Y_ref)^2) / mean(Y_ref) on luminance
@@ -151,6 +153,9 @@ def open_scene(blend, scale, diffuse=False):
 def render_cycles(args, samples, seed, tmp):
     scene = open_scene(args.blend, args.scale, args.diffuse)
     cycles_settings(scene, samples, seed, args.threads, diffuse_bounces=args.bounces)
+    if args.caustics == "off":       # as the engine renders (addon/export/light_paths.py)
+        scene.cycles.caustics_reflective = False
+        scene.cycles.caustics_refractive = False
     scene.render.filepath = os.path.join(tmp, f"cycles_{samples}_{seed}.exr")
     t0, c0 = time.perf_counter(), time.process_time()
     bpy.ops.render.render(write_still=True)
@@ -201,7 +206,8 @@ def converged_reference(args, tmp):
     """(image, noise estimate, seconds, cached) of the two-seed converged Cycles render."""
     st = os.stat(args.blend)
     key = json.dumps([os.path.abspath(args.blend), st.st_size, int(st.st_mtime), args.scale,
-                      args.ref_samples, args.bounces, bpy.app.version_string, bool(args.diffuse)])
+                      args.ref_samples, args.bounces, bpy.app.version_string, bool(args.diffuse)]
+                     + (["caustics off"] if args.caustics == "off" else []))   # (old keys kept for "on")
     digest = hashlib.sha1(key.encode()).hexdigest()[:12]
     os.makedirs(args.cache, exist_ok=True)
     path = os.path.join(args.cache, f"cycles_ref_{digest}.exr")
@@ -242,6 +248,9 @@ def main(argv=None):
     parser.add_argument("--cache", default=DEFAULT_CACHE, help="where the converged render is kept")
     parser.add_argument("--diffuse", action="store_true",
                         help="make every material purely diffuse (both renderers): GI without the glossy model")
+    parser.add_argument("--caustics", choices=("on", "off"), default="on",
+                        help="Cycles' Reflective and Refractive Caustics (default on, Cycles' default; the engine "
+                             "renders as off)")
     parser.add_argument("--save", default=None, help="directory to keep every image in (EXR)")
     parser.add_argument("--seeds", default=None,
                         help="Lightcuts GI at each of these seeds (e.g. 0,1): its error split into noise and "
@@ -257,7 +266,8 @@ def main(argv=None):
     print(f"bench_gi: {os.path.basename(args.blend)} at {w} x {h} (--scale {args.scale}% of 640 x 480), "
           f"{args.bounces} diffuse bounces, Lightcuts {'with' if args.visibility_grid else 'without'} "
           f"the visibility grid, materials "
-          f"{'made purely diffuse (--diffuse)' if args.diffuse else 'as in the file'}. {CREDIT}.", flush=True)
+          f"{'made purely diffuse (--diffuse)' if args.diffuse else 'as in the file'}, Cycles' caustics "
+          f"{args.caustics}. {CREDIT}.", flush=True)
     with tempfile.TemporaryDirectory() as scratch:
         tmp = args.save or scratch
         if args.save:
