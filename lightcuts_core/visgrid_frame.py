@@ -206,6 +206,7 @@ class PilotShading:
 
     index: np.ndarray
     result: object
+    cells: np.ndarray | None = None     # (Q,) flat cell id of each point (-1: outside the grid)
 
     def restricted(self, keep: np.ndarray) -> "PilotShading | None":
         """Only the rows keep (Q,) bool; None when none is kept."""
@@ -214,7 +215,16 @@ class PilotShading:
         if rows.size == 0:
             return None
         part = merge_results(rows.size, (np.arange(rows.size), _rows(self.result, rows)))
-        return PilotShading(self.index[rows], part)
+        return PilotShading(self.index[rows], part, None if self.cells is None else self.cells[rows])
+
+    def for_grid(self, pilot_cells: np.ndarray, grid, blocks) -> "PilotShading | None":
+        """The rows whose cuts the final grid gives again: blocks (Q,) of
+        the rows; a block is kept when each of its points lies in a pilot
+        cell (pilot_cells) or in a cell the final grid does not hold (its
+        lookups then answer as the pilot's did)."""
+        built = np.zeros(0, np.int64) if grid is None else grid.cell_flat
+        bad = ~np.isin(self.cells, pilot_cells) & np.isin(self.cells, built)
+        return self.restricted(~np.isin(blocks, blocks[bad]))
 
     def remaining(self, idx: np.ndarray) -> np.ndarray:
         """The points of idx (T,) (a tile's, sorted) that the pilot did not shade."""
@@ -539,6 +549,10 @@ def frame_grid_shaded(scene, forest, tracer, points, shade, cache_dir=None, canc
         tried = np.union1d(tried, build)
         stats.cells_built += int(build.size)
         changed = True
+    if shaded is not None:
+        # (the pilot's blocks that reach cells built after it have other cuts in the tiles)
+        shaded = shaded.for_grid(pilot_cells, grid, shaded.index if blocks is None
+                                 else np.asarray(blocks(shaded.index), np.int64))
     if changed:
         _save(path, family, state, grid, tried, pilot, scene_keys, warnings)
     if grid is not None:
@@ -586,39 +600,67 @@ def _pilot(scene, forest, tracer, points, geometry, cells, per_cell, shade, canc
                              time.process_time() - c0), None, pick, None)
     grid = VisibilityGrid.build(scene, forest, tracer, cancel=cancel, cells=pick)
     cost = grid.stats["rays"] / max(pick.size, 1)       # shadow rays per built cell
+    # The pilot's blocks, whole: every point of the frame in a block that
+    # holds a pilot cell's point (with block cuts a block's points share a
+    # cut; a block reaching other cells is "interior" when it does not).
+    shade_index = index if blocks is None else _points_in_blocks(blocks, len(points.position), index)   # (S,)
+    block = shade_index if blocks is None else np.asarray(blocks(shade_index), np.int64)           # (S,)
+    point_cell = flat_cell_ids(points.position[shade_index], *geometry)                              # (S,)
+    keys, inverse = np.unique(block, return_inverse=True)
+    interior = (np.bincount(inverse, weights=~np.isin(point_cell, pick), minlength=keys.size) == 0)[inverse]
     # Shaded with the grid in two calls, by whole blocks: the blocks with
     # a point in a marked cell (a cell holding a mark), and the others
     # (nothing is invisible from them: their cuts are plain Lightcuts').
-    block = index if blocks is None else np.asarray(blocks(index), np.int64)   # (Q,)
-    marked_cell = np.isin(flat_cell_ids(points.position[index], *geometry), grid.cell_flat[grid.marks.any(axis=1)])
-    marked = np.isin(block, block[marked_cell])
+    marked = np.isin(block, block[np.isin(point_cell, grid.cell_flat[grid.marks.any(axis=1)])])
     looked_up = _CountingGrid(grid)
     runs = [(np.flatnonzero(~marked), grid, _CountingTracer(tracer)),
             (np.flatnonzero(marked), looked_up, _CountingTracer(tracer))]
-    parts = [(rows, _shade_runs(shade, index, rows, block, lookup, counting)) for rows, lookup, counting in runs
-             if rows.size]
-    with_grid = merge_results(index.size, *parts)       # (what the tiles would compute)
-    removed = 0.0                                       # cut nodes the grid removes, summed over the points
-    if looked_up.invisible_hits:
-        # (a lookup answered "invisible": the plain cuts of the same
-        # points, in the same blocks, tell what that saved)
-        runs[1] = runs[1][:2] + (_CountingTracer(tracer),)
-        plain = _shade_runs(shade, index, runs[1][0], block, None, runs[1][2])
-        removed = float(np.sum(plain.cut_size) - np.sum(parts[-1][1].cut_size))
+    parts = {i: _shade_runs(shade, shade_index, rows, block, lookup, counting)
+             for i, (rows, lookup, counting) in enumerate(runs) if rows.size}
+    with_grid = merge_results(shade_index.size, *[(runs[i][0], res) for i, res in parts.items()])
+    removed = 0.0                                       # cut nodes the grid removes, over the interior blocks
+    if looked_up.invisible_hits and (marked & interior).any():
+        # (a lookup answered "invisible": the plain cuts of the interior
+        # blocks that touch a marked cell tell what that saved; a block is
+        # cut alone, the same in any run)
+        rows = np.flatnonzero(marked & interior)
+        counting = _CountingTracer(tracer)
+        plain = _shade_runs(shade, shade_index, rows, block, None, counting)
+        removed = float(np.sum(plain.cut_size) - np.sum(with_grid.cut_size[rows]))
+        runs[1] = (rows, None, counting)
     # (of the plain cuts' shadow rays: where no lookup answered "invisible"
     # the cuts with the grid are the plain ones)
     blocked = sum(r[2].blocked for r in runs) / max(sum(r[2].rays for r in runs), 1)
     if blocked < MIN_BLOCKED_FRACTION:
         removed = 0.0
-    # saving per point = (cut nodes removed per point) x NODE_COST_IN_RAYS
-    saving = removed / max(index.size, 1) * NODE_COST_IN_RAYS
-    shaded = PilotShading(index, with_grid)
+    # saving per point = (cut nodes removed per point) x NODE_COST_IN_RAYS,
+    # per point of the interior blocks (the others' cells are unknown here)
+    saving = removed / max(int(interior.sum()), 1) * NODE_COST_IN_RAYS
+    shaded = PilotShading(shade_index, with_grid, point_cell)
     if blocks is not None:
-        # (the tiles' blocks are formed among the tile's points: only the
-        # blocks whose every point is the pilot's have the pilot's cuts)
-        shaded = shaded.restricted(_whole_blocks(blocks, len(points.position), block))
+        # (a block longer than a run was cut in pieces: not the tiles' cuts)
+        keys_big = keys[np.bincount(inverse, minlength=keys.size) > _point_chunk()]
+        if keys_big.size:
+            shaded = shaded.restricted(~np.isin(block, keys_big))
     return (PilotFigures(blocked, cost, saving, int(index.size), int(pick.size), time.process_time() - c0),
             grid, pick, shaded)
+
+
+def _point_chunk() -> int:
+    from .refiners import POINT_CHUNK
+    return POINT_CHUNK
+
+
+def _points_in_blocks(blocks, n_points: int, index: np.ndarray) -> np.ndarray:
+    """(S,) int64 sorted: every point of the frame (blocks(rows) of its
+    n_points points, read in batches of CELL_BATCH_POINTS: no per-point
+    array of the frame) in the blocks of the points index (Q,)."""
+    from .visgrid import CELL_BATCH_POINTS
+    keys = np.unique(np.asarray(blocks(index), np.int64))
+    parts = [np.flatnonzero(np.isin(np.asarray(blocks(np.arange(a, min(a + CELL_BATCH_POINTS, n_points))),
+                                               np.int64), keys)) + a
+             for a in range(0, n_points, CELL_BATCH_POINTS)]                # (a loop per batch of points)
+    return np.concatenate(parts).astype(np.int64) if parts else index
 
 
 def _shade_runs(shade, index, rows, block, grid, tracer):
@@ -646,23 +688,6 @@ def _shade_runs(shade, index, rows, block, grid, tracer):
         run = np.sort(order[a:b])                                       # (positions in rows, frame order)
         parts.append((run, shade(index[rows[run]], grid, tracer)))
     return merge_results(rows.size, *parts)
-
-
-def _whole_blocks(blocks, n_points: int, block: np.ndarray) -> np.ndarray:
-    """(Q,) bool: the rows of block (Q,) (the blocks of some of the
-    frame's points, distinct points) whose block holds no other point of
-    the frame (blocks(rows) of the frame's n_points points, read in
-    batches of CELL_BATCH_POINTS: no per-point array of the frame), nor
-    more than refiners.POINT_CHUNK points (a block the pilot's runs split)."""
-    from .refiners import POINT_CHUNK
-    from .visgrid import CELL_BATCH_POINTS
-    keys, count = np.unique(block, return_counts=True)
-    in_frame = np.zeros(keys.size, np.int64)                            # (points of the frame per key)
-    for a in range(0, n_points, CELL_BATCH_POINTS):                     # (a loop per batch of points)
-        b = np.asarray(blocks(np.arange(a, min(a + CELL_BATCH_POINTS, n_points))), np.int64)
-        k = np.minimum(np.searchsorted(keys, b), keys.size - 1)
-        in_frame += np.bincount(k[keys[k] == b], minlength=keys.size)
-    return ((in_frame == count) & (count <= POINT_CHUNK))[np.searchsorted(keys, block)]
 
 
 def _probe_blocked(scene, forest, tracer, points, index, rng) -> float:

@@ -155,7 +155,7 @@ def test_cells_that_pay_are_built_and_cached(tmp_path):
     # with the pilot cells (the points of unmarked cells if any, of marked
     # cells: reused in the image), then plain (the marked cells' points)
     assert [g for _, g in calls] in ([True, True, False], [True, False])
-    assert calls[-2][0] == calls[-1][0] and sum(n for n, g in calls if g) == pilot.points
+    assert calls[-2][0] >= calls[-1][0] and sum(n for n, g in calls if g) == pilot.points
     assert grid is not None and grid.n_cells == stats.cells_built >= pilot.cells
     lo, cs, res = grid_geometry(scene)
     cells = flat_cell_ids(points.position, lo, cs, res)
@@ -235,7 +235,7 @@ def test_the_pilots_points_are_shaded_once(tmp_path, monkeypatch, block_cuts, ch
     monkeypatch.setattr(render_module._workers, "shade_tile", counting)
     cold = renderer.render(settings)
     pilot = cold.stats.visibility_frame.pilot
-    assert pilot is not None and 0 < reused[0] <= pilot.points
+    assert pilot is not None and reused[0] > 0
     if not block_cuts:
         assert reused[0] == pilot.points
     n_points = cold.stats.shading_points
