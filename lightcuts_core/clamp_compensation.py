@@ -24,8 +24,14 @@ point at y of weight  w = rho_d(x) (1 - d^2 / d_min^2) / K  (RGB, folded
 into y's rho_d as specular paths fold their throughput), lit by the same
 lights and VPLs (Lightcuts gives L_o(y) = rho_d(y) / pi E(y), direct and
 clamped indirect). The estimate is unbiased for the first level of the
-clamp; the clamp at y itself is not compensated again (its share is the
-product of the two fractions). y's diffuse lobe only: VPLs carry diffuse
+clamp. The clamp at y removes its share of L_o(y) again; a second level
+(LEVELS = 2) gathers it back the same way: SECOND_LEVEL_RAYS cosine rays
+from each y, a point z at d(y, z) < d_min of weight
+w_z = w_y rho_d(y) (1 - d^2 / d_min^2) / K_2 (y's weighted rho_d as x's).
+The clamp at z is not compensated (the product of three fractions).
+Measured: Cornell box at a clamp of 0.3 x the diagonal, bias -10.7%
+without compensation, -2.3% with one level of 8 rays, -0.55% with the
+second level of 1 ray (tests/core/test_clamp_compensation.py). y's diffuse lobe only: VPLs carry diffuse
 reflection only (instant_radiosity: glossy lobes deposit no VPLs), so
 L_o(y) is y's diffuse radiance, as the VPLs represent it. The points' light
 (direct and indirect at y) is all indirect light at x: the Indirect pass
@@ -43,6 +49,12 @@ from .shading import ShadingPoints
 from .specular import CameraPaths, _concat_points, _mix, _uniform
 
 _PATH_COMPENSATION = np.uint64(0xC1A3)     # + j: the j-th compensation ray of a point
+_PATH_LEVEL = np.uint64(0xC1A4 << 16)      # + i: the i-th point from a source point, its key
+# Levels of compensation: 2 gathers back the clamp at the compensation points
+# too (their share of it; the clamp at the second level's points is not
+# compensated: the product of three fractions), SECOND_LEVEL_RAYS per point.
+LEVELS = 2
+SECOND_LEVEL_RAYS = 1
 
 
 def compensation_rays(points: ShadingPoints, point_ids: np.ndarray, n_rays: int, offset: float):
@@ -69,6 +81,36 @@ def compensation_rays(points: ShadingPoints, point_ids: np.ndarray, n_rays: int,
     return parent, np.ascontiguousarray(origin, np.float32), np.ascontiguousarray(d, np.float32)
 
 
+def _level(points, point_ids, k, scene, tracer, tri_normal_geo, surface_points, d_min, offset):
+    """One level of compensation from ``points`` (their rho_d already
+    weighted): k cosine rays each; (the secondary points at the hits closer
+    than d_min with rho_d(y) x w folded in, (Y,) index of each one's source
+    point, rays traced), or (None, None, rays) when none."""
+    parent, origin, direction = compensation_rays(points, point_ids, k, offset)
+    if parent.size == 0:
+        return None, None, 0
+    hits = tracer.intersect(origin, direction)
+    near = (hits.tri >= 0) & np.isfinite(hits.t) & (hits.t < d_min)
+    hits.tri[~near] = -1
+    hit, y, surf = surface_points(scene, tri_normal_geo, origin, direction, hits)
+    if hit.size == 0:
+        return None, None, int(parent.size)
+    d = hits.t[hit].astype(np.float64) + offset                       # |y - x| (the ray starts offset off x)
+    falloff = np.maximum(0.0, 1.0 - d * d / float(d_min) ** 2)        # (1 - d^2 / d_min^2)+
+    par = parent[hit]
+    # w = rho_d(x) (1 - d^2/d_min^2) / K, times y's coverage alpha
+    w = points.diffuse[par].astype(np.float64) * (falloff * surf.alpha.astype(np.float64) / k)[:, None]
+    keep = np.flatnonzero((w.max(1) > 0) & (y.diffuse.max(1) > 0))
+    if keep.size == 0:
+        return None, None, int(parent.size)
+    y = y.take(keep)
+    w = w[keep]
+    # diffuse lobe only: rho_s = 0, no GGX lobe
+    y = ShadingPoints(y.position, y.normal, y.geo_normal, y.wo, y.diffuse * w.astype(np.float32),
+                      np.zeros_like(y.specular), y.exponent, smooth_normal=y.smooth_normal, object=y.object)
+    return y, par[keep], int(parent.size)
+
+
 def compensate(paths: CameraPaths, scene, tracer, tri_normal_geo, surface_points, d_min: float,
                n_rays: int, offset: float, sample_key: np.ndarray | None = None, seed: int = 0) -> CameraPaths:
     """paths with the clamp's compensation points added (module docstring):
@@ -91,30 +133,29 @@ def compensate(paths: CameraPaths, scene, tracer, tri_normal_geo, surface_points
     rank = np.arange(len(points)) - first
     seeded = _mix(np.full(keys.shape[0], int(seed) & 0xFFFFFFFF, np.uint64), keys)
     point_ids = _mix(seeded[paths.sample], rank.astype(np.uint64))
-    parent, origin, direction = compensation_rays(points, point_ids, n_rays, offset)
-    if parent.size == 0:
+    traced = 0
+    added, owners = [], []                 # the levels' points and their indices into ``points``' samples
+    src, src_ids, src_owner, k = points, point_ids, np.arange(len(points)), int(n_rays)
+    for _ in range(LEVELS):
+        ys, par, rays = _level(src, src_ids, k, scene, tracer, tri_normal_geo, surface_points, d_min, offset)
+        traced += rays
+        if ys is None:
+            break
+        added.append(ys)
+        owners.append(src_owner[par])
+        # the next level from these points (their weight already folded in)
+        src, src_owner, k = ys, src_owner[par], SECOND_LEVEL_RAYS
+        # a point's key: its source's and its rank among the source's points
+        # (par is sorted: the same whatever the order of the pixels)
+        rank = np.arange(len(par)) - np.searchsorted(par, par, side="left")
+        src_ids = _mix(src_ids[par], _PATH_LEVEL + rank.astype(np.uint64))
+    unchanged = dataclasses.replace(unchanged, rays=paths.rays + traced)
+    if not added:
         return unchanged
-    hits = tracer.intersect(origin, direction)
-    # (traced: counted whether or not they find anything to gather)
-    unchanged = dataclasses.replace(unchanged, rays=paths.rays + int(parent.size))
-    near = (hits.tri >= 0) & np.isfinite(hits.t) & (hits.t < d_min)
-    hits.tri[~near] = -1
-    hit, y, surf = surface_points(scene, tri_normal_geo, origin, direction, hits)
-    if hit.size == 0:
-        return unchanged
-    d = hits.t[hit].astype(np.float64) + offset                       # |y - x| (the ray starts offset off x)
-    falloff = np.maximum(0.0, 1.0 - d * d / float(d_min) ** 2)        # (1 - d^2 / d_min^2)+
-    par = parent[hit]
-    # w = rho_d(x) (1 - d^2/d_min^2) / K, times y's coverage alpha
-    w = points.diffuse[par].astype(np.float64) * (falloff * surf.alpha.astype(np.float64) / n_rays)[:, None]
-    keep = np.flatnonzero((w.max(1) > 0) & (y.diffuse.max(1) > 0))
-    if keep.size == 0:
-        return unchanged
-    y = y.take(keep)
-    w = w[keep]
-    # diffuse lobe only: rho_s = 0, no GGX lobe
-    y = ShadingPoints(y.position, y.normal, y.geo_normal, y.wo, y.diffuse * w.astype(np.float32),
-                      np.zeros_like(y.specular), y.exponent, smooth_normal=y.smooth_normal, object=y.object)
+    y = _concat_points(added) if len(added) > 1 else added[0]
+    owner = np.concatenate(owners)
+    keep = np.arange(len(owner))
+    par = owner
     sample = np.concatenate([paths.sample, paths.sample[par[keep]]])
     primary = np.concatenate([paths.primary, np.zeros(keep.size, bool)])
     order = np.argsort(sample, kind="stable")
@@ -124,7 +165,7 @@ def compensate(paths: CameraPaths, scene, tracer, tri_normal_geo, surface_points
     out = CameraPaths(sample=sample[order], primary=primary[order],
                       points=_concat_points([points, y]).take(order),
                       emission=paths.emission, background=paths.background, alpha=paths.alpha,
-                      rays=paths.rays + int(parent.size), camera_hit=paths.camera_hit,
+                      rays=paths.rays + traced, camera_hit=paths.camera_hit,
                       camera_tri=paths.camera_tri, camera_points=paths.camera_points, holdout=paths.holdout,
                       catcher=catcher, catcher_weight=paths.catcher_weight,
                       catcher_background=paths.catcher_background,

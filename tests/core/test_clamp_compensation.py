@@ -62,9 +62,33 @@ def test_no_compensation_without_vpls_or_rays(cornell):
     assert gi.stats.secondary_points == 0
 
 
-def test_compensation_points_are_diffuse_near_and_weighted_by_the_falloff(cornell):
-    """Every added point lies closer than d_min to its parent, has no glossy
-    lobe, and its weight is at most rho_d(x) / K (the falloff is <= 1)."""
+def test_the_second_level_gathers_back_the_clamp_at_the_compensation_points(cornell, unclamped, monkeypatch):
+    """One level leaves the clamp at the compensation points (its share of
+    the removed light); the second level's rays from them gather it back:
+    at a clamp of 0.3 x the diagonal (it removes about 11%) the residual
+    bias shrinks to well under half of one level's. The same VPLs (seed 0)
+    as the unclamped reference."""
+    from lightcuts_core import clamp_compensation
+    renderer, y0 = unclamped
+    settings = RenderSettings(vpl_clamp=0.3 * cornell.diagonal(), vpl_compensation=8, **REF)
+    monkeypatch.setattr(clamp_compensation, "LEVELS", 1)
+    one = renderer.render(settings)
+    monkeypatch.setattr(clamp_compensation, "LEVELS", 2)
+    two = renderer.render(settings)
+    bias_one, bias_two = total(one) / y0 - 1, total(two) / y0 - 1
+    print(f"bias: one level {100 * bias_one:+.3f}%, two {100 * bias_two:+.3f}% "
+          f"({one.stats.secondary_points} -> {two.stats.secondary_points} points)")
+    assert bias_one < -0.01                         # one level leaves the second clamp (the test can fail)
+    assert abs(bias_two) < 0.4 * abs(bias_one)
+    assert two.stats.secondary_points > one.stats.secondary_points
+
+
+def test_compensation_points_are_diffuse_near_and_weighted_by_the_falloff(cornell, monkeypatch):
+    """Every added point of the first level lies closer than d_min to its
+    parent, has no glossy lobe, and its weight is at most rho_d(x) / K (the
+    falloff is <= 1)."""
+    from lightcuts_core import clamp_compensation
+    monkeypatch.setattr(clamp_compensation, "LEVELS", 1)
     renderer = Renderer(cornell)
     settings = RenderSettings(**REF)
     setup = renderer.light_setup(settings.resolve()[0])
