@@ -86,9 +86,12 @@ def secondary_cuts(points, secondary, sample, primary, res_p, floor, shade):
 # points and its cuts peaked at 1.3 GB in one call; at 320x240 the largest
 # tile (40,790 points) peaked at 357.8 MiB in one call, 309.2 MiB in chunks
 # of 16,384 and 154.1 MiB in chunks of 4,096 (docs/PERFORMANCE.md, "The
-# glossy bounce's secondary points"). 4,096 is a 64 x 64 tile's camera
-# points at 1 spp: no call is narrower than a tile's primary points were.
-POINT_CHUNK = 4096
+# glossy bounce's secondary points"). Each call pays its refinement rounds'
+# fixed costs: the same interior image at 320x240 took 35.9 CPU s in chunks
+# of 4,096 and 33.5 in chunks of 16,384 (second of two alternating runs
+# each, load 1.4-1.7; 160x120: 11.3 against 10.0 at 32,768), so a chunk is
+# 16,384 points: a 128 x 128 tile's camera points at 1 spp, ~310 MiB.
+POINT_CHUNK = 16384
 
 
 @dataclasses.dataclass(frozen=True)
