@@ -22,7 +22,12 @@ of every benchmark scene. Here the frame decides:
    to random lights on its side, against the opaque surfaces the grid's
    rays see; when fewer than PROBE_MIN_BLOCKED are blocked the grid could
    hardly mark anything and the pilot stops there, before shading (its
-   blocked_fraction is the probe's). Otherwise the pilot cells are built
+   blocked_fraction is the probe's); it stops there too when fewer than
+   PROBE_MIN_MARKABLE of the pilot's points lie in cells from which the
+   probe finds a top node (depth <= PROBE_TOP_DEPTH) with facing rays all
+   blocked (the OBJ conference: rays blocked, but a whole top node only
+   from one cell of 65 points; its built grid removed no cut node).
+   Otherwise the pilot cells are built
    (``cost``) and their points shaded with them, with the render's own
    settings, whole blocks at a time: those cuts are the image's (the
    tiles skip the pilot's whole blocks, PilotShading), so the pilot's own
@@ -96,6 +101,21 @@ PILOT_MAX_CELLS = 48
 MIN_BLOCKED_FRACTION = 0.05  # fewer blocked shadow rays: the grid cannot pay
 PROBE_RAYS_PER_POINT = 8    # the probe before the pilot: rays per pilot point to random lights
 PROBE_MIN_BLOCKED = 0.005   # fewer of them blocked by opaque surfaces: no pilot shading
+# The probe's prediction of a mark (_probe): a (pilot cell, node of depth
+# <= PROBE_TOP_DEPTH) pair is "markable" when at least PROBE_MIN_NODE_RAYS
+# probe rays from the cell's points face the node's lights and none is
+# clear (one clear ray: the build, which marks a pair only when all its
+# rays are blocked, can hardly mark it). When fewer than
+# PROBE_MIN_MARKABLE of the pilot's points lie in cells holding a
+# markable pair, nothing is built (the OBJ conference at 320x240: 0.085,
+# one cell of 65 points, its built grid removed no cut node; the
+# partition room: 0.19 at 160x120, 0.47 at 320x240, 0.51 at 64x48, where
+# the grid pays; docs/first_render.md, session 10). Low, as a wrong skip
+# loses more (partitions: x0.5 of plain) than a wrong build (the
+# conference: ~3%); skipping only loses speed, never correctness.
+PROBE_TOP_DEPTH = 3
+PROBE_MIN_NODE_RAYS = 2
+PROBE_MIN_MARKABLE = 0.1
 MAX_BATCHES = 3             # builds per render (the cost is re-counted on each)
 # What one cut node of the plain refinement costs, in shadow rays of the
 # grid's build: the pilots of the partition room, the 4,000-light room and
@@ -592,10 +612,12 @@ def _pilot(scene, forest, tracer, points, geometry, cells, per_cell, shade, canc
     n = max(int(np.searchsorted(np.cumsum(per_cell[order]), target) + 1), PILOT_MIN_CELLS)
     pick = np.sort(cells[order[:min(n, PILOT_MAX_CELLS, cells.size)]])
     index = points_in_cells(points.position, *geometry, pick)
-    probe = _probe_blocked(scene, forest, tracer, points, index, rng)
-    if probe < PROBE_MIN_BLOCKED:
+    probe, markable = _probe(scene, forest, tracer, points, index, rng, geometry)
+    if probe < PROBE_MIN_BLOCKED or markable < PROBE_MIN_MARKABLE:
         # (nothing opaque between the pilot's points and the lights: no
-        # mark is possible, the plain pilot would count 0 blocked rays)
+        # mark is possible, the plain pilot would count 0 blocked rays; or
+        # the blocked rays block no whole top node from most of the pilot's
+        # points: the grid built there would remove about nothing)
         return (PilotFigures(probe, float("inf"), 0.0, int(index.size), int(pick.size),
                              time.process_time() - c0), None, pick, None)
     grid = VisibilityGrid.build(scene, forest, tracer, cancel=cancel, cells=pick)
@@ -691,19 +713,28 @@ def _shade_runs(shade, index, rows, block, grid, tracer):
 
 
 def _probe_blocked(scene, forest, tracer, points, index, rng) -> float:
-    """Fraction of PROBE_RAYS_PER_POINT probe rays per shading point
-    ``index`` (Q,) blocked by the grid's occluders (visgrid.occluder_tracer:
-    opaque surfaces), each towards a uniformly random light of the forest
-    on the point's viewer side (dot(geo_normal, w) > 0, w towards the
-    light; lights behind the surface give nothing): a few thousand rays
-    that tell, before the plain pilot shades anything, whether anything
+    """The probe's blocked fraction (_probe), without the cells."""
+    return _probe(scene, forest, tracer, points, index, rng)[0]
+
+
+def _probe(scene, forest, tracer, points, index, rng, geometry=None) -> tuple[float, float]:
+    """(blocked, markable) of PROBE_RAYS_PER_POINT probe rays per shading
+    point ``index`` (Q,), each towards a uniformly random light of the
+    forest on the point's viewer side (dot(geo_normal, w) > 0, w towards
+    the light; lights behind the surface give nothing), against the grid's
+    occluders (visgrid.occluder_tracer: opaque surfaces): a few thousand
+    rays that tell, before anything is built or shaded, whether anything
     can block (the default cube, rooms whose pilot cells see every light:
-    0). 0 when no probe ray faces a light."""
+    0). blocked: the fraction of the facing rays blocked (0 when none
+    faces a light). markable: the share of the points in cells (geometry:
+    the grid's lo, cell_size, res; None: 1.0) holding a markable pair
+    (PROBE_TOP_DEPTH, PROBE_MIN_NODE_RAYS: a node of depth <= 3 with >= 2
+    facing rays from the cell's points, none clear)."""
     from .shadow import shadow_offset
     from .visgrid import _clear_rays, _forest_lights, occluder_tracer
     layout, target, is_dir = _forest_lights(scene, forest)
     if index.size == 0 or target.shape[0] == 0:
-        return 0.0
+        return 0.0, 0.0
     pt = np.repeat(index, PROBE_RAYS_PER_POINT)                      # (R,)
     light = rng.integers(0, target.shape[0], pt.size)                # (R,) depth-first positions
     x = np.take(points.position, pt, axis=0).astype(np.float32)
@@ -712,7 +743,23 @@ def _probe_blocked(scene, forest, tracer, points, index, rng) -> float:
     w = np.where(d[:, None], y, y - x)                                  # towards the light
     front = np.einsum("ij,ij->i", n, w) > 0
     if not front.any():
-        return 0.0
+        return 0.0, 0.0
     clear = _clear_rays(occluder_tracer(scene, tracer), x[front], n[front], y[front], d[front],
-                        float(shadow_offset(scene)), 1 << 20)
-    return float(1.0 - clear.mean())
+                        float(shadow_offset(scene)), 1 << 20)                # (F,)
+    blocked = float(1.0 - clear.mean())
+    if geometry is None:
+        return blocked, 1.0
+    cell = flat_cell_ids(x[front], *geometry)                            # (F,) the ray's cell
+    pos = light[front]                                                    # (F,)
+    markable_cells = []
+    for level in layout.levels[:PROBE_TOP_DEPTH + 1]:                     # (a loop per level)
+        order = np.argsort(layout.start[level])
+        start, count = layout.start[level][order], layout.count[level][order]   # (N_d,)
+        k = np.maximum(np.searchsorted(start, pos, side="right") - 1, 0)        # (F,) the node holding pos
+        inside = (pos < start[k] + count[k]) & (cell >= 0)                        # (a leaf above, outside: none)
+        pair, inv = np.unique(cell[inside] * start.size + k[inside], return_inverse=True)   # (P,) cell x node
+        facing = np.bincount(inv, minlength=pair.size)                            # (P,) facing rays
+        clear_rays = np.bincount(inv, weights=clear[inside], minlength=pair.size)  # (P,) of them clear
+        markable_cells.append(pair[(facing >= PROBE_MIN_NODE_RAYS) & (clear_rays == 0)] // start.size)
+    point_cell = flat_cell_ids(np.take(points.position, index, axis=0), *geometry)      # (Q,)
+    return blocked, float(np.isin(point_cell, np.concatenate(markable_cells)).mean())

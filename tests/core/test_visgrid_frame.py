@@ -123,6 +123,7 @@ def test_no_cell_where_no_shadow_ray_is_blocked(tmp_path, monkeypatch, probe):
     from lightcuts_core import visgrid_frame
     if not probe:
         monkeypatch.setattr(visgrid_frame, "PROBE_MIN_BLOCKED", -1.0)
+        monkeypatch.setattr(visgrid_frame, "PROBE_MIN_MARKABLE", -1.0)
     tiny = testscenes.tiny_scene(96, 72)
     rng = np.random.default_rng(0)
     n = 200
@@ -371,3 +372,49 @@ def test_the_probe_sees_what_blocks(partition):
     assert blocked < 0.5 * _probe_blocked(scene, forest, tracer, points, index, rng)
     renderer.close()
     r2.close()
+
+
+def test_the_probe_predicts_when_no_node_can_be_marked(tmp_path, monkeypatch, partition):
+    """Thin strips (2 cm) over a floor block a few rays (more than
+    PROBE_MIN_BLOCKED: the blocked-ray test alone would build) but no
+    whole node from any cell: the probe finds no markable pair in most of
+    the pilot's points and nothing is built; built anyway, the pilot's
+    cells hold no mark. Behind the partitions, most points lie in cells
+    with a markable pair."""
+    from lightcuts_core import visgrid_frame
+    from lightcuts_core.testscenes import _orient, _rects, face_normals
+    tiny = testscenes.tiny_scene(96, 72)
+    rng = np.random.default_rng(0)
+    n = 200
+    strips = np.concatenate([_orient(_rects(2, 0.6, [[-2, y - 0.01]], [[2, y + 0.01]]), np.array([0, 0, 2.0]),
+                                     outward=False) for y in (-1, -0.5, 0, 0.5, 1)])
+    tris = np.ascontiguousarray(np.concatenate([tiny.tri_vertices[:4], strips]), np.float32)
+    scene = dataclasses.replace(
+        tiny, tri_vertices=tris, tri_normals=np.repeat(face_normals(tris)[:, None, :], 3, axis=1),
+        tri_material=np.r_[tiny.tri_material[:4], np.zeros(len(strips))].astype(np.int32),
+        omni_position=np.float32(np.c_[rng.uniform(-1.5, 1.5, (n, 2)), rng.uniform(1, 2.5, n)]),
+        omni_intensity=np.full((n, 3), 0.05, np.float32), omni_spot_axis=np.tile(np.float32([0, 0, -1]), (n, 1)),
+        omni_spot_cos_half=np.full(n, -2.0, np.float32), omni_spot_blend=np.zeros(n, np.float32)).validate()
+    renderer, points, shade, calls = _frame(scene, 96, 72)
+    probes = []
+    probe = visgrid_frame._probe
+
+    def recording(*args, **kwargs):
+        probes.append(probe(*args, **kwargs))
+        return probes[-1]
+
+    monkeypatch.setattr(visgrid_frame, "_probe", recording)
+    grid, stats = frame_grid(scene, renderer.forest, renderer.tracer, points, shade, cache_dir=str(tmp_path / "a"))
+    (blocked, markable), = probes
+    assert blocked > visgrid_frame.PROBE_MIN_BLOCKED and markable < visgrid_frame.PROBE_MIN_MARKABLE
+    assert grid is None and stats.cells_built == 0 and calls == [] and stats.pilot.saving == 0
+    monkeypatch.setattr(visgrid_frame, "PROBE_MIN_MARKABLE", -1.0)      # (built anyway: no mark)
+    grid, stats = frame_grid(scene, renderer.forest, renderer.tracer, points, shade, cache_dir=str(tmp_path / "b"))
+    assert stats.cells_built == stats.pilot.cells > 0 and not grid.marks.any()
+    renderer.close()
+    scene, forest, tracer, _ = partition
+    renderer, points, _, _ = _frame(scene, 96, 72)
+    index = np.arange(points.position.shape[0])
+    blocked, markable = probe(scene, forest, tracer, points, index, rng, grid_geometry(scene))
+    assert markable > 2 * visgrid_frame.PROBE_MIN_MARKABLE
+    renderer.close()
