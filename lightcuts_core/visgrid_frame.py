@@ -27,6 +27,11 @@ of every benchmark scene. Here the frame decides:
    probe finds a top node (depth <= PROBE_TOP_DEPTH) with facing rays all
    blocked (the OBJ conference: rays blocked, but a whole top node only
    from one cell of 65 points; its built grid removed no cut node).
+   The cached figures hold for frames of at most as many shading points
+   as the pilot's frame (PilotFigures.frame_points): a larger frame (the
+   final render after a low-resolution preview, whose pilot of 54-256
+   points can measure no saving where the full frame's measures one) runs
+   the pilot again on all its needed cells, as a cold render does.
    Otherwise the pilot cells are built
    (``cost``) and their points shaded with them, with the render's own
    settings, whole blocks at a time: those cuts are the image's (the
@@ -132,7 +137,8 @@ class PilotFigures:
     built cell; saving, the build rays' worth of refinement saved per
     shading point with the grid (cut nodes removed x NODE_COST_IN_RAYS;
     <= 0: none); points and cells of the pilot; seconds the pilot took
-    (CPU, reported only: no decision reads it)."""
+    (CPU, reported only: no decision reads it); frame_points, the shading
+    points of the frame it was drawn from (a larger frame pilots again)."""
 
     blocked_fraction: float
     cost: float
@@ -140,6 +146,7 @@ class PilotFigures:
     points: int
     cells: int
     seconds: float
+    frame_points: int = 0       # the shading points of the frame it sampled (0: unknown, an older entry)
 
     def pays(self, n_points: np.ndarray) -> np.ndarray:
         """(M,) bool for cells holding n_points (M,) shading points:
@@ -544,9 +551,20 @@ def frame_grid_shaded(scene, forest, tracer, points, shade, cache_dir=None, canc
         tried = np.union1d(tried, rebuild)
         stats.cells_built += int(rebuild.size)
     shaded = None
+    candidates = missing
+    if missing.any() and pilot is not None and pilot.frame_points < len(points.position):
+        # The figures of a pilot of a smaller frame (a preview at a lower
+        # resolution: fewer points per cell, a smaller sample) do not hold
+        # for this one: the pilot runs again as a cold render's would, on
+        # all the needed cells (the same cells, points and figures), and
+        # the cells tried there without a build are tried again.
+        pilot, candidates = None, np.ones(needed.size, bool)
+        tried = np.zeros(0, np.int64) if grid is None else np.intersect1d(tried, grid.cell_flat)
+        missing = ~np.isin(needed, tried)
     if missing.any() and pilot is None:
         pilot, pilot_grid, pilot_cells, shaded = _pilot(scene, forest, tracer, points, (lo, cell_size, res),
-                                                        needed[missing], per_cell[missing], shade, cancel, seed, blocks)
+                                                        needed[candidates], per_cell[candidates], shade, cancel,
+                                                        seed, blocks)
         grid = merged(grid, pilot_grid) if pilot_grid is not None else grid
         tried = np.union1d(tried, pilot_cells)
         missing &= ~np.isin(needed, pilot_cells)
@@ -619,7 +637,7 @@ def _pilot(scene, forest, tracer, points, geometry, cells, per_cell, shade, canc
         # the blocked rays block no whole top node from most of the pilot's
         # points: the grid built there would remove about nothing)
         return (PilotFigures(probe, float("inf"), 0.0, int(index.size), int(pick.size),
-                             time.process_time() - c0), None, pick, None)
+                             time.process_time() - c0, len(points.position)), None, pick, None)
     grid = VisibilityGrid.build(scene, forest, tracer, cancel=cancel, cells=pick)
     cost = grid.stats["rays"] / max(pick.size, 1)       # shadow rays per built cell
     # The pilot's blocks, whole: every point of the frame in a block that
@@ -664,7 +682,8 @@ def _pilot(scene, forest, tracer, points, geometry, cells, per_cell, shade, canc
         keys_big = keys[np.bincount(inverse, minlength=keys.size) > _point_chunk()]
         if keys_big.size:
             shaded = shaded.restricted(~np.isin(block, keys_big))
-    return (PilotFigures(blocked, cost, saving, int(index.size), int(pick.size), time.process_time() - c0),
+    return (PilotFigures(blocked, cost, saving, int(index.size), int(pick.size), time.process_time() - c0,
+                         len(points.position)),
             grid, pick, shaded)
 
 

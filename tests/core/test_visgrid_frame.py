@@ -418,3 +418,29 @@ def test_the_probe_predicts_when_no_node_can_be_marked(tmp_path, monkeypatch, pa
     blocked, markable = probe(scene, forest, tracer, points, index, rng, grid_geometry(scene))
     assert markable > 2 * visgrid_frame.PROBE_MIN_MARKABLE
     renderer.close()
+
+
+def test_a_preview_at_a_lower_resolution_leaves_the_final_render_no_worse(tmp_path):
+    """A preview at a low resolution, then the final render at a higher
+    one with the same cache: the preview's pilot (a smaller frame, fewer
+    points per cell) is not taken for the final frame's; the final render
+    builds at least the cells a cold render builds, and its cuts and
+    shadow rays are no larger than the cold render's (the conference at
+    640x480 after 160x120 renders: avg cut 195.6 against 177.9 cold)."""
+    def render(width, height, folder):
+        scene = testscenes.partition_room(2000, width, height)
+        return Renderer(scene, threads=1).render(RenderSettings(threads=1, visibility_cache_dir=str(folder)))
+
+    cold = render(160, 120, tmp_path / "cold")
+    preview = render(16, 12, tmp_path / "warm")
+    warm = render(160, 120, tmp_path / "warm")
+    c, w = cold.stats.visibility_frame, warm.stats.visibility_frame
+    assert c.cells_built > 0 and c.pilot.saving > 0
+    # (the preview's pilot, on 54 points, measured no saving: taken for the
+    # final frame's, it built nothing there)
+    assert preview.stats.visibility_frame.pilot.points < c.pilot.points
+    for name in ("blocked_fraction", "saving", "points", "cells"):
+        assert getattr(w.pilot, name) == getattr(c.pilot, name), name
+    assert w.cells_in_grid >= c.cells_in_grid, (w, c)
+    assert warm.stats.cut_mean <= cold.stats.cut_mean, (warm.stats.cut_mean, cold.stats.cut_mean)
+    assert warm.stats.shadow_rays <= cold.stats.shadow_rays
