@@ -31,7 +31,8 @@ of every benchmark scene. Here the frame decides:
    as the pilot's frame (PilotFigures.frame_points): a larger frame (the
    final render after a low-resolution preview, whose pilot of 54-256
    points can measure no saving where the full frame's measures one) runs
-   the pilot again on all its needed cells, as a cold render does.
+   as a cold render, the preview's entry set aside (the same cells, cuts
+   and image as a cold render; its entry replaces the preview's).
    Otherwise the pilot cells are built
    (``cost``) and their points shaded with them, with the render's own
    settings, whole blocks at a time: those cuts are the image's (the
@@ -536,6 +537,15 @@ def frame_grid_shaded(scene, forest, tracer, points, shade, cache_dir=None, canc
     warnings = []
     scene_keys = _SceneKeys(scene, forest, lo, cell_size, res)
     grid, tried, pilot, reused, dropped = _load(path, family, state, forest, scene_keys, warnings)
+    if pilot is not None and pilot.frame_points < len(points.position):
+        # The figures of a pilot of a smaller frame (a preview at a lower
+        # resolution: fewer points per cell, a smaller sample) do not hold
+        # for this one, and the cells built with them are not this frame's
+        # (kept, they changed the pilot's blocks and gave the conference at
+        # 640x480 a larger cut than a cold render's): the entry is set
+        # aside and this frame is decided as by a cold render, its cells,
+        # cuts and image the same; its entry replaces the preview's.
+        grid, tried, pilot, reused, dropped = None, np.zeros(0, np.int64), None, 0, np.zeros(0, np.int64)
 
     # (in batches of points: no per-point array of the whole frame)
     needed, per_cell = cell_counts(points.position, lo, cell_size, res)
@@ -551,20 +561,9 @@ def frame_grid_shaded(scene, forest, tracer, points, shade, cache_dir=None, canc
         tried = np.union1d(tried, rebuild)
         stats.cells_built += int(rebuild.size)
     shaded = None
-    candidates = missing
-    if missing.any() and pilot is not None and pilot.frame_points < len(points.position):
-        # The figures of a pilot of a smaller frame (a preview at a lower
-        # resolution: fewer points per cell, a smaller sample) do not hold
-        # for this one: the pilot runs again as a cold render's would, on
-        # all the needed cells (the same cells, points and figures), and
-        # the cells tried there without a build are tried again.
-        pilot, candidates = None, np.ones(needed.size, bool)
-        tried = np.zeros(0, np.int64) if grid is None else np.intersect1d(tried, grid.cell_flat)
-        missing = ~np.isin(needed, tried)
     if missing.any() and pilot is None:
         pilot, pilot_grid, pilot_cells, shaded = _pilot(scene, forest, tracer, points, (lo, cell_size, res),
-                                                        needed[candidates], per_cell[candidates], shade, cancel,
-                                                        seed, blocks)
+                                                        needed[missing], per_cell[missing], shade, cancel, seed, blocks)
         grid = merged(grid, pilot_grid) if pilot_grid is not None else grid
         tried = np.union1d(tried, pilot_cells)
         missing &= ~np.isin(needed, pilot_cells)

@@ -424,9 +424,9 @@ def test_a_preview_at_a_lower_resolution_leaves_the_final_render_no_worse(tmp_pa
     """A preview at a low resolution, then the final render at a higher
     one with the same cache: the preview's pilot (a smaller frame, fewer
     points per cell) is not taken for the final frame's; the final render
-    builds at least the cells a cold render builds, and its cuts and
-    shadow rays are no larger than the cold render's (the conference at
-    640x480 after 160x120 renders: avg cut 195.6 against 177.9 cold)."""
+    builds the cells a cold render builds and gives its cuts, shadow rays
+    and image (the conference at 640x480 after 160x120 renders: avg cut
+    195.6 against 177.9 cold)."""
     def render(width, height, folder):
         scene = testscenes.partition_room(2000, width, height)
         return Renderer(scene, threads=1).render(RenderSettings(threads=1, visibility_cache_dir=str(folder)))
@@ -441,6 +441,8 @@ def test_a_preview_at_a_lower_resolution_leaves_the_final_render_no_worse(tmp_pa
     assert preview.stats.visibility_frame.pilot.points < c.pilot.points
     for name in ("blocked_fraction", "saving", "points", "cells"):
         assert getattr(w.pilot, name) == getattr(c.pilot, name), name
-    assert w.cells_in_grid >= c.cells_in_grid, (w, c)
-    assert warm.stats.cut_mean <= cold.stats.cut_mean, (warm.stats.cut_mean, cold.stats.cut_mean)
-    assert warm.stats.shadow_rays <= cold.stats.shadow_rays
+    # (decided as by a cold render: the same cells, cuts, rays and image)
+    assert w.cells_built == w.cells_in_grid == c.cells_in_grid, (w, c)
+    np.testing.assert_array_equal(warm.cut_size, cold.cut_size)
+    assert warm.stats.shadow_rays == cold.stats.shadow_rays
+    np.testing.assert_array_equal(warm.radiance, cold.radiance)
