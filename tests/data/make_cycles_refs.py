@@ -51,10 +51,25 @@ def render_cycles(kind, samples, seed, tmpdir):
     else:
         scene = matched_scenes.build_scene(kind)
         matched_scenes.cycles_settings(scene, samples, seed)
-    path = os.path.join(tmpdir, f"{kind}_{seed}.exr")
+    return render_still(scene, os.path.join(tmpdir, f"{kind}_{seed}.exr"))
+
+
+def render_still(scene, path):
+    """Render `scene` as it is set up into the EXR `path` and read it back:
+    (H, W, 3) float64."""
     scene.render.filepath = path
     bpy.ops.render.render(write_still=True)
     return read_rgb(path)
+
+
+def converge_scene(build, settings, label, samples, path, tmpdir):
+    """converge() over Cycles renders of a fresh `build()` scene set up by
+    `settings(scene, samples, seed)`, each rendered into `tmpdir`."""
+    def render(n, seed):
+        scene = build()
+        settings(scene, n, seed)
+        return render_still(scene, os.path.join(tmpdir, f"{label}_{seed}.exr"))
+    converge(render, label, samples, path)
 
 
 def converge(render, label, samples, path):

@@ -20,12 +20,9 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 sys.path[:0] = [os.path.join(HERE, "..", ".."), os.path.join(HERE, "..", "addon")]  # (run as a script)
 
-import bpy  # noqa: E402
-
 import dof_scenes  # noqa: E402
 import matched_scenes  # noqa: E402
-from tools.bench.cycles_reference import read_rgb  # noqa: E402
-from make_cycles_refs import converge  # noqa: E402
+from make_cycles_refs import converge_scene  # noqa: E402
 
 SAMPLES = 4096
 
@@ -37,14 +34,8 @@ def main(argv=None):
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         for kind in args.kinds:
-            def render(n, seed, kind=kind):
-                scene = dof_scenes.build_dof_scene(kind)
-                matched_scenes.cycles_settings(scene, n, seed)
-                path = os.path.join(tmp, f"{kind}_{seed}.exr")
-                scene.render.filepath = path
-                bpy.ops.render.render(write_still=True)
-                return read_rgb(path)
-            converge(render, f"dof_{kind}", args.samples, os.path.join(HERE, f"cycles_dof_{kind}.exr"))
+            converge_scene(lambda kind=kind: dof_scenes.build_dof_scene(kind), matched_scenes.cycles_settings,
+                           f"dof_{kind}", args.samples, os.path.join(HERE, f"cycles_dof_{kind}.exr"), tmp)
 
 
 if __name__ == "__main__":

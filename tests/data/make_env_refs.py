@@ -23,22 +23,11 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 sys.path[:0] = [os.path.join(HERE, "..", ".."), os.path.join(HERE, "..", "addon")]  # (run as a script)
 
-import bpy  # noqa: E402
-
 import env_scenes  # noqa: E402
 import matched_scenes  # noqa: E402
-from make_cycles_refs import converge, read_rgb  # noqa: E402
+from make_cycles_refs import converge_scene  # noqa: E402
 
 DEFAULT_SAMPLES = {"bright": 8192, "constant": 8192}
-
-
-def render_cycles(kind, samples, seed, tmpdir):
-    scene = env_scenes.build_env_scene(kind)
-    matched_scenes.cycles_settings(scene, samples, seed)
-    path = os.path.join(tmpdir, f"env_{kind}_{seed}.exr")
-    scene.render.filepath = path
-    bpy.ops.render.render(write_still=True)
-    return read_rgb(path)
 
 
 def main(argv=None):
@@ -49,8 +38,9 @@ def main(argv=None):
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         for kind in args.kinds:
-            converge(lambda n, seed: render_cycles(kind, n, seed, tmp), f"env_{kind}",
-                     args.samples or DEFAULT_SAMPLES[kind], os.path.join(args.out, f"env_{kind}.exr"))
+            converge_scene(lambda kind=kind: env_scenes.build_env_scene(kind), matched_scenes.cycles_settings,
+                           f"env_{kind}", args.samples or DEFAULT_SAMPLES[kind],
+                           os.path.join(args.out, f"env_{kind}.exr"), tmp)
 
 
 if __name__ == "__main__":

@@ -22,26 +22,14 @@ import tempfile
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path[:0] = [os.path.join(HERE, "..", ".."), os.path.join(HERE, "..", "addon"), HERE]  # (run as a script)
 
-import bpy  # noqa: E402
-
 import filter_glossy_scenes  # noqa: E402
 import make_cycles_refs  # noqa: E402
-from tools.bench.cycles_reference import read_rgb  # noqa: E402
 
 DEFAULT_SAMPLES = 4096
 
 
 def reference_name(blur: float) -> str:
     return f"cycles_filter_glossy_{blur:g}.exr"
-
-
-def render_cycles(blur, samples, seed, tmpdir):
-    scene = filter_glossy_scenes.build_scene(blur)
-    filter_glossy_scenes.cycles_settings(scene, samples, seed)
-    path = os.path.join(tmpdir, f"filter_glossy_{blur:g}_{seed}.exr")
-    scene.render.filepath = path
-    bpy.ops.render.render(write_still=True)
-    return read_rgb(path)
 
 
 def main(argv=None):
@@ -51,8 +39,9 @@ def main(argv=None):
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         for blur in filter_glossy_scenes.BLUR_VALUES:
-            make_cycles_refs.converge(lambda n, seed: render_cycles(blur, n, seed, tmp), f"filter_glossy_{blur:g}",
-                                      args.samples, os.path.join(args.out, reference_name(blur)))
+            make_cycles_refs.converge_scene(lambda blur=blur: filter_glossy_scenes.build_scene(blur),
+                                            filter_glossy_scenes.cycles_settings, f"filter_glossy_{blur:g}",
+                                            args.samples, os.path.join(args.out, reference_name(blur)), tmp)
 
 
 if __name__ == "__main__":

@@ -19,12 +19,9 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 sys.path[:0] = [os.path.join(HERE, "..", ".."), os.path.join(HERE, "..", "addon")]  # (run as a script)
 
-import bpy  # noqa: E402
-
 import ies_scenes  # noqa: E402
 import matched_scenes  # noqa: E402
-from tools.bench.cycles_reference import read_rgb  # noqa: E402
-from make_cycles_refs import converge  # noqa: E402
+from make_cycles_refs import converge_scene  # noqa: E402
 
 
 def main(argv=None):
@@ -34,15 +31,8 @@ def main(argv=None):
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         for name in args.names:
-            def render(n, seed, name=name):
-                scene = ies_scenes.build(name)
-                matched_scenes.cycles_settings(scene, n, seed)
-                path = os.path.join(tmp, f"{name}_{seed}.exr")
-                scene.render.filepath = path
-                bpy.ops.render.render(write_still=True)
-                return read_rgb(path)
-            converge(render, f"ies_{name}", args.samples,
-                     os.path.join(HERE, f"cycles_ies_{name}.exr"))
+            converge_scene(lambda name=name: ies_scenes.build(name), matched_scenes.cycles_settings,
+                           f"ies_{name}", args.samples, os.path.join(HERE, f"cycles_ies_{name}.exr"), tmp)
 
 
 if __name__ == "__main__":

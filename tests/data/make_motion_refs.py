@@ -32,8 +32,7 @@ import bpy  # noqa: E402
 
 import motion_scenes  # noqa: E402
 import matched_scenes  # noqa: E402
-from tools.bench.cycles_reference import read_rgb  # noqa: E402
-from make_cycles_refs import converge  # noqa: E402
+from make_cycles_refs import converge_scene, render_still  # noqa: E402
 
 SAMPLES = 4096
 
@@ -48,14 +47,8 @@ def main(argv=None):
         return check_lights()
     with tempfile.TemporaryDirectory() as tmp:
         for kind in args.kinds:
-            def render(n, seed, kind=kind):
-                scene = motion_scenes.build_motion_scene(kind)
-                matched_scenes.cycles_settings(scene, n, seed)
-                path = os.path.join(tmp, f"{kind}_{seed}.exr")
-                scene.render.filepath = path
-                bpy.ops.render.render(write_still=True)
-                return read_rgb(path)
-            converge(render, f"motion_{kind}", args.samples, os.path.join(HERE, f"cycles_motion_{kind}.exr"))
+            converge_scene(lambda kind=kind: motion_scenes.build_motion_scene(kind), matched_scenes.cycles_settings,
+                           f"motion_{kind}", args.samples, os.path.join(HERE, f"cycles_motion_{kind}.exr"), tmp)
 
 
 def check_lights(samples: int = 256):
@@ -74,10 +67,7 @@ def check_lights(samples: int = 256):
         scene.render.use_motion_blur = blur
         scene.render.motion_blur_shutter = 1.0
         scene.render.motion_blur_position = "START"
-        path = os.path.join(tmp, f"light_{blur}_{subframe}.exr")
-        scene.render.filepath = path
-        bpy.ops.render.render(write_still=True)
-        return read_rgb(path) @ lum
+        return render_still(scene, os.path.join(tmp, f"light_{blur}_{subframe}.exr")) @ lum
 
     with tempfile.TemporaryDirectory() as tmp:
         blurred = render(True, 0.0, tmp)

@@ -18,21 +18,9 @@ import tempfile
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path[:0] = [os.path.join(HERE, "..", ".."), os.path.join(HERE, "..", "addon"), HERE]  # (run as a script)
 
-import bpy  # noqa: E402
-
 import make_cycles_refs  # noqa: E402
 import ray_visibility_scenes  # noqa: E402
 import specular_scenes  # noqa: E402
-from tools.bench.cycles_reference import read_rgb  # noqa: E402
-
-
-def render_cycles(name, samples, seed, tmpdir):
-    scene = ray_visibility_scenes.build(name)
-    specular_scenes.cycles_settings_specular(scene, samples, seed)
-    path = os.path.join(tmpdir, f"{name}_{seed}.exr")
-    scene.render.filepath = path
-    bpy.ops.render.render(write_still=True)
-    return read_rgb(path)
 
 
 def main(argv=None):
@@ -42,8 +30,9 @@ def main(argv=None):
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         for name in args.names:
-            make_cycles_refs.converge(lambda n, seed: render_cycles(name, n, seed, tmp), f"vis_{name}",
-                                      args.samples, os.path.join(HERE, f"cycles_vis_{name}.exr"))
+            make_cycles_refs.converge_scene(lambda name=name: ray_visibility_scenes.build(name),
+                                            specular_scenes.cycles_settings_specular, f"vis_{name}",
+                                            args.samples, os.path.join(HERE, f"cycles_vis_{name}.exr"), tmp)
 
 
 if __name__ == "__main__":

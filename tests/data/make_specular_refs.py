@@ -20,22 +20,10 @@ import tempfile
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path[:0] = [os.path.join(HERE, "..", ".."), os.path.join(HERE, "..", "addon"), HERE]  # (run as a script)
 
-import bpy  # noqa: E402
-
 import make_cycles_refs  # noqa: E402
 import specular_scenes  # noqa: E402
-from tools.bench.cycles_reference import read_rgb  # noqa: E402
 
 DEFAULT_SAMPLES = 4096
-
-
-def render_cycles(kind, samples, seed, tmpdir):
-    scene = specular_scenes.build_scene(kind)
-    specular_scenes.cycles_settings_specular(scene, samples, seed)
-    path = os.path.join(tmpdir, f"{kind}_{seed}.exr")
-    scene.render.filepath = path
-    bpy.ops.render.render(write_still=True)
-    return read_rgb(path)
 
 
 def main(argv=None):
@@ -50,8 +38,9 @@ def main(argv=None):
         ap.error(f"unknown kinds {unknown}: expected any of {kinds}")
     with tempfile.TemporaryDirectory() as tmp:
         for kind in args.kinds:
-            make_cycles_refs.converge(lambda n, seed: render_cycles(kind, n, seed, tmp), kind, args.samples,
-                                      os.path.join(args.out, f"cycles_spec_{kind}.exr"))
+            make_cycles_refs.converge_scene(lambda kind=kind: specular_scenes.build_scene(kind),
+                                            specular_scenes.cycles_settings_specular, kind, args.samples,
+                                            os.path.join(args.out, f"cycles_spec_{kind}.exr"), tmp)
 
 
 if __name__ == "__main__":

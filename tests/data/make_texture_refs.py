@@ -19,20 +19,8 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path[:0] = [os.path.join(HERE, "..", ".."), os.path.join(HERE, "..", "addon")]  # (run as a script)
 sys.path.insert(0, HERE)
 
-import bpy  # noqa: E402
-
 import texture_scenes  # noqa: E402
-from tools.bench.cycles_reference import read_rgb  # noqa: E402
-from make_cycles_refs import converge  # noqa: E402
-
-
-def render_cycles(kind, samples, seed, tmpdir):
-    scene = texture_scenes.build_scene(kind)
-    texture_scenes.cycles_settings(scene, samples, seed)
-    path = os.path.join(tmpdir, f"{kind}_{seed}.exr")
-    scene.render.filepath = path
-    bpy.ops.render.render(write_still=True)
-    return read_rgb(path)
+from make_cycles_refs import converge_scene  # noqa: E402
 
 
 def main(argv=None):
@@ -48,8 +36,8 @@ def main(argv=None):
     with tempfile.TemporaryDirectory() as tmp:
         for kind in args.kinds:
             samples = args.samples or texture_scenes.SAMPLES.get(kind, texture_scenes.DEFAULT_SAMPLES)
-            converge(lambda n, seed: render_cycles(kind, n, seed, tmp), kind, samples,
-                     os.path.join(args.out, f"cycles_tex_{kind}.exr"))
+            converge_scene(lambda kind=kind: texture_scenes.build_scene(kind), texture_scenes.cycles_settings,
+                           kind, samples, os.path.join(args.out, f"cycles_tex_{kind}.exr"), tmp)
 
 
 if __name__ == "__main__":
