@@ -20,14 +20,12 @@ from lightcuts_core.lighttree import build_light_tree
 from lightcuts_core.lowerbounds import lower_bound_mg, node_spot_free
 from lightcuts_core.shading import ShadingPoints, eval_mg, orthonormal_basis
 
+from bound_cases import lights_in_boxes, tiny_far_boxes, unit
+
 P = 10000          # shading points (= nodes) per round
 K = 8              # lights per node
 CASES = {"total": 0}
 
-
-def unit(rng, k):
-    v = rng.normal(size=(k, 3))
-    return v / np.linalg.norm(v, axis=1, keepdims=True)
 
 
 def random_points(rng, p, far=False):
@@ -72,16 +70,6 @@ def random_boxes(rng, pts):
     inside = np.all(np.abs(centre - x) <= half, 1)
     half[inside] = np.abs(centre - x)[inside] * 0.5
     return (centre - half).astype(np.float32), (centre + half).astype(np.float32)
-
-
-def lights_in_boxes(rng, bmin, bmax, k):
-    p = bmin.shape[0]
-    u = rng.random((p, k, 3))
-    snap = rng.random((p, k, 3)) < 0.3
-    u[snap] = np.round(u[snap])
-    lo, hi = bmin[:, None].astype(np.float64), bmax[:, None].astype(np.float64)
-    pos = (lo + u * (hi - lo)).astype(np.float32)
-    return np.clip(pos, bmin[:, None], bmax[:, None]).reshape(-1, 3)
 
 
 def random_cones(rng, p, towards=None):
@@ -231,20 +219,7 @@ def test_lower_bound_is_tight_for_a_tiny_far_box():
     # directions; oriented lights facing x within a cone of 0.01 rad
     rng = np.random.default_rng(8)
     p = 2000
-    n = np.tile(np.float32([0, 0, 1]), (p, 1))
-    pts = ShadingPoints(np.zeros((p, 3)), n, n, n, np.full((p, 3), 0.7), np.zeros((p, 3)),
-                        np.ones(p))
-    d = unit(rng, p)
-    d[:, 2] = np.abs(d[:, 2]) + 0.2
-    d /= np.linalg.norm(d, axis=1, keepdims=True)
-    c = d * 10
-    bmin, bmax = (c - 5e-4).astype(np.float32), (c + 5e-4).astype(np.float32)
-    pos = lights_in_boxes(rng, bmin, bmax, 4)
-    nl = np.repeat(-d, 4, 0).astype(np.float32)
-    lights = dict(omni_position=pos, omni_spot_axis=nl,
-                  omni_spot_cos_half=np.full(4 * p, -2, np.float32),
-                  omni_spot_blend=np.zeros(4 * p, np.float32),
-                  oriented_position=pos, oriented_normal=nl)
+    pts, d, bmin, bmax, lights = tiny_far_boxes(rng, p)
     for kind in ("omni", "oriented"):
         lb = lower_bound_mg(kind, pts, None, bmin, bmax, (-d).astype(np.float32),
                             np.full(p, math.cos(0.01), np.float32), spot_free=np.ones(p, bool))
