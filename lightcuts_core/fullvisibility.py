@@ -12,6 +12,7 @@ import numpy as np
 
 from .scene import LIGHT_KINDS
 from .shading import luminance
+from .shaftcells import sorted_lookup
 
 
 @dataclasses.dataclass
@@ -180,11 +181,7 @@ class FullVisibility:
         n_nodes = np.int64(forest.rep.shape[0])
         key = np.take(st.group, pt) * n_nodes + nodes
         ukey, inv = np.unique(key, return_inverse=True)
-        pos = np.searchsorted(st.keys, ukey)
-        found = pos < st.keys.size
-        found[found] = st.keys[pos[found]] == ukey[found]
-        answer = np.zeros(ukey.size, bool)
-        answer[found] = st.vals[pos[found]]
+        found, answer = sorted_lookup(st.keys, st.vals, ukey)
         new = np.flatnonzero(~found)
         if new.size:
             g, nd = np.divmod(ukey[new], n_nodes)

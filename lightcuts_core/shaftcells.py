@@ -60,6 +60,18 @@ _BITS = 11                   # per world-cell index (2048 cells per axis)
 _SUB = 1 << 14               # slabs per world cell (m < _SUB)
 
 
+def sorted_lookup(keys: np.ndarray, vals: np.ndarray, query: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Look query (Q,) up in sorted unique keys (K,) holding vals (K,):
+    found (Q,) bool, and (Q,) values of vals' dtype (0 / False where not
+    found). The pair caches of CellShafts and FullVisibility share it."""
+    pos = np.searchsorted(keys, query)
+    found = pos < keys.size
+    found[found] = keys[pos[found]] == query[found]
+    values = np.zeros(query.shape, vals.dtype)
+    values[found] = vals[pos[found]]
+    return found, values
+
+
 @dataclasses.dataclass
 class CellLayout:
     """The surface-cell layout of a scene: origin (3,) float64, world cell
@@ -191,17 +203,12 @@ class CellShafts:
         if sel.size == 0:
             return out
         with self._lock:
-            keys, cell_keys, cell_ids = cell_key[sel], self.cell_keys, self.cell_ids
-            pos = np.minimum(np.searchsorted(cell_keys, keys), max(cell_keys.size - 1, 0))
-            known = (cell_keys[pos] == keys) if cell_keys.size else np.zeros(sel.size, bool)
-            ids = np.where(known, cell_ids[pos] if cell_keys.size else 0, 0)
+            known, ids = sorted_lookup(self.cell_keys, self.cell_ids, cell_key[sel])
             st = np.full(sel.size, 2, np.int8)
             k = np.flatnonzero(known)
             if k.size:
                 pk = ids[k] * self.n_nodes + np.take(nodes, sel[k])
-                pos = np.minimum(np.searchsorted(self.pair_keys, pk), max(self.pair_keys.size - 1, 0))
-                hit = (self.pair_keys[pos] == pk) if self.pair_keys.size else np.zeros(k.size, bool)
-                val = self.pair_vals[pos] if self.pair_keys.size else hit
+                hit, val = sorted_lookup(self.pair_keys, self.pair_vals, pk)
                 st[k] = np.where(hit, val.astype(np.int8),
                                  np.where(self.worth_testing(ids[k]), 2, 0).astype(np.int8))
         out[sel] = st
@@ -220,11 +227,7 @@ class CellShafts:
             ids = self._cell_ids(ukeys)[inv_c.reshape(-1)]
             pk = ids * self.n_nodes + np.take(nodes, sel)
             upk, inv = np.unique(pk, return_inverse=True)
-            pos = np.searchsorted(self.pair_keys, upk)
-            found = pos < self.pair_keys.size
-            found[found] = self.pair_keys[pos[found]] == upk[found]
-            answer = np.zeros(upk.size, bool)
-            answer[found] = self.pair_vals[pos[found]]
+            found, answer = sorted_lookup(self.pair_keys, self.pair_vals, upk)
             new = np.flatnonzero(~found)
             u_id, u_node = np.divmod(upk[new], self.n_nodes)
             run = self.worth_testing(u_id)

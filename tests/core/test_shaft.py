@@ -416,3 +416,22 @@ def test_surface_cell_proofs_are_conservative_against_embree():
     assert not blocked[proven].any(), f"{int(blocked[proven].sum())} proven pairs see a blocked ray"
     assert blocked[~proven].mean() > 0.2
     tracer.close()
+
+
+def test_sorted_lookup_matches_a_dictionary():
+    """shaftcells.sorted_lookup (the pair caches' look-up) against a dict:
+    present keys give their values, absent ones (before, between, after the
+    keys, and in an empty table) found False with a zero value."""
+    from lightcuts_core.shaftcells import sorted_lookup
+    rng = np.random.default_rng(11)
+    keys = np.unique(rng.integers(0, 1000, 300)).astype(np.int64)
+    for vals in (rng.random(keys.size) < 0.5, rng.integers(1, 9, keys.size).astype(np.int64)):
+        table = dict(zip(keys.tolist(), vals.tolist()))
+        query = rng.integers(-5, 1010, 2000).astype(np.int64)
+        found, got = sorted_lookup(keys, vals, query)
+        assert got.dtype == vals.dtype
+        np.testing.assert_array_equal(found, [q in table for q in query.tolist()])
+        np.testing.assert_array_equal(got, [table.get(q, 0) for q in query.tolist()])
+        assert found.any() and not found.all()
+        found, got = sorted_lookup(keys[:0], vals[:0], query)
+        assert not found.any() and not got.any()
