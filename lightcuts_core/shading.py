@@ -845,10 +845,12 @@ def _spot_g(g, wx, wy, wz, cos_half, fl, light_idx):
     g[s] *= spot_factor(cos_axis, np.take(cos_half, s), blend)
 
 
-def _emitter_g(g, wx, wy, wz, lrows, fl, light_idx, t, dist):
+def _emitter_g(g, wx, wy, wz, lrows, fl, light_idx, t, dist, geo, cos_i):
     """g (r,) *= the emitter cosine max(0, dot(n_l, -wi)) of oriented lights
     (normals in lrows[:, 3:6]), the VPLs' 1/d^2 first clamped to 1/d_min^2,
-    and the sphere lights' Soft Falloff and cone (sphere_lights.py).
+    and the sphere lights' Soft Falloff and cone (sphere_lights.py; geo
+    (r, 8) the points' rows, shading normal in 3:6, cos_i (r,) the signed
+    receiver cosine: Soft Falloff on the horizon).
     Returns the rows that are VPLs as a bool mask (None: no VPL)."""
     # emitter cosine max(0, -dot(n_l, wi))
     cos_l = lrows[:, 3] * wx
@@ -867,7 +869,8 @@ def _emitter_g(g, wx, wy, wz, lrows, fl, light_idx, t, dist):
             # VPLs (Walter et al. 2005, sec. 6): G = cos / max(d^2, d_min^2)
             np.minimum(g, fl.clamp, out=g, where=vpl)
     g *= cos_l
-    apply_sphere_factors(g, wx, wy, wz, dist, cos_l, fl.lights, light_idx)
+    apply_sphere_factors(g, wx, wy, wz, dist, cos_l, fl.lights, light_idx, normal=geo[:, 3:6],
+                         light_normal=lrows[:, 3:6], cos_i=cos_i)
     return vpl
 
 
@@ -902,19 +905,19 @@ def _eval_mg_block(points, point_idx, fl, light_idx, mg, wi, dist):
     wy *= inv_d
     wz *= inv_d
     g = np.multiply(inv_d, inv_d, out=inv_d)
-    diffuse_only = None
-    if fl.kind == "omni":
-        if fl.any_spot:
-            _spot_g(g, wx, wy, wz, np.ascontiguousarray(lrows[:, 3]), fl, light_idx)
-    else:
-        diffuse_only = _emitter_g(g, wx, wy, wz, lrows, fl, light_idx, t, dist)
-    # receiver cosine max(0, dot(n_s, wi))
+    # receiver cosine dot(n_s, wi) (clamped to max(0, .) below)
     cos_i = geo[:, 3] * wx
     np.multiply(geo[:, 4], wy, out=t)
     cos_i += t
     np.multiply(geo[:, 5], wz, out=t)
     cos_i += t
-    np.maximum(cos_i, 0, out=cos_i)
+    diffuse_only = None
+    if fl.kind == "omni":
+        if fl.any_spot:
+            _spot_g(g, wx, wy, wz, np.ascontiguousarray(lrows[:, 3]), fl, light_idx)
+    else:
+        diffuse_only = _emitter_g(g, wx, wy, wz, lrows, fl, light_idx, t, dist, geo, cos_i)
+    np.maximum(cos_i, 0, out=cos_i)                 # max(0, dot(n_s, wi))
     # M * G in eval_mg's order of operations (the bounds' float32 margins
     # are proved for it): (rho_d / pi [+ lobe]) * cos_i * G
     bump_dp = _bump_diffuse_table(points)
@@ -1085,7 +1088,8 @@ def eval_mg_rays(kind: str, points: ShadingPoints, point_idx, lights, light_idx,
         tfar = dist - ray_offset
     if kind == "oriented":
         # Soft Falloff spheres: their lights' shadow rays end on Cycles' disk (sphere_lights.py)
-        soft_falloff_rays(points.position, point_idx, lights, light_idx, wi, tfar, lit, ray_offset)
+        soft_falloff_rays(points.position, point_idx, lights, light_idx, wi, tfar, lit, ray_offset,
+                          geo_normal=points.geo_normal)
     return mg, wi, tfar, lit
 
 
@@ -1129,7 +1133,8 @@ def _eval_mg_general(kind: str, points: ShadingPoints, point_idx, lights, light_
             g[v] = np.minimum(np.take(g, v), clamp[1])
         g *= cos_l
         # point / spot lights of radius > 0: Soft Falloff and the cone (sphere_lights.py)
-        apply_sphere_factors(g, wi[:, 0], wi[:, 1], wi[:, 2], dist, cos_l, lights, light_idx)
+        apply_sphere_factors(g, wi[:, 0], wi[:, 1], wi[:, 2], dist, cos_l, lights, light_idx,
+                             normal=take(points.normal, point_idx), light_normal=n_l)
         mg = material_term(points, point_idx, wi)
         if v is not None and points.glossy.any():
             # VPLs light the diffuse lobe only: a glossy lobe (up to n = 10^4)

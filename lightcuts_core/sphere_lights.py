@@ -110,12 +110,78 @@ def factor_table(lights) -> FactorTable | None:
     return out
 
 
-def apply_factors(g, wx, wy, wz, dist, cos_l, lights, light_idx) -> None:
+def cone_irradiance(cos_a, sin2):
+    """E / L (float64, shape of the inputs) at a point of unit normal n from
+    a uniform cone of directions of radiance L, half-angle sigma (sin2 =
+    sin^2 sigma, in (0, 1)) about an axis at cos_a = dot(n, axis): the cone's
+    solid angle projected on the tangent plane and clipped by its horizon
+    (the sphere-light formula of Snyder 1996, in the form of Lagarde & de
+    Rousiers 2014). Wholly above (cos_a >= sin sigma): pi sin^2 cos_a;
+    wholly below (cos_a <= -sin sigma): 0; straddling: with x = cot sigma,
+    y = -x cot alpha, s = sin alpha sqrt(1 - y^2):
+    (cos_a acos(y) - x s) sin^2 + atan(s / x)."""
+    cos_a = np.asarray(cos_a, np.float64)
+    sin2 = np.asarray(sin2, np.float64)
+    full = np.pi * sin2 * np.maximum(cos_a, 0)                  # pi sin^2 cos_a
+    sin_a = np.sqrt(np.maximum(1 - cos_a * cos_a, 0))
+    x = np.sqrt(np.maximum(1 / sin2 - 1, 0))                    # x = cot sigma
+    y = np.clip(-x * cos_a / np.maximum(sin_a, 1e-300), -1, 1)  # y = -x cot alpha
+    s = sin_a * np.sqrt(1 - y * y)
+    part = (cos_a * np.arccos(y) - x * s) * sin2 + np.arctan2(s, x)
+    return np.where(cos_a * cos_a >= sin2, full, np.maximum(part, 0))
+
+
+def horizon_factor(h, d2, r2):
+    """Soft Falloff's factor (float64 (N,)) where the sphere straddles x's
+    horizon: h (N,) the height dot(n_x, c - x) of the centre over x's
+    tangent plane (|h| < r), d2 (N,) = |c - x|^2 > r2 (N,) = r^2. Cycles'
+    disk and the sphere, seen from x, are uniform cones about the same axis
+    (cos_a = h / d) of sin^2 = r^2 / (d^2 + r^2) and r^2 / d^2; for a diffuse
+    receiver Cycles integrates the disk's cone clipped by the horizon, the
+    sphere's oriented lights the sphere's: the factor is their ratio
+    (cone_irradiance, here with cot sigma = d / r for the disk and
+    sqrt(d^2 - r^2) / r for the sphere), in [0, d^2 / (d^2 + r^2)] (the
+    disk's cone lies inside the sphere's; clipping only removes negative
+    cosines); where both cones are above the horizon it is d^2 / (d^2 + r^2)."""
+    h, d2, r2 = (np.asarray(a, np.float64) for a in (h, d2, r2))
+    inv_r = 1 / np.sqrt(r2)
+    cos_a = h / np.sqrt(d2)
+    np.clip(cos_a, -1, 1, out=cos_a)
+    sin_a = np.sqrt(1 - cos_a * cos_a)
+    cot_a = cos_a / np.maximum(sin_a, 1e-300)
+    e = []
+    for x, sin2 in ((np.sqrt(d2) * inv_r, r2 / (d2 + r2)),                      # the disk
+                    (np.sqrt(np.maximum(d2 - r2, 0)) * inv_r, r2 / d2)):        # the sphere
+        # y = -x cot(alpha); s = sin(alpha) sqrt(1 - y^2)
+        y = -x * cot_a
+        above = y <= -1                                     # the cone wholly above the horizon
+        np.clip(y, -1, 1, out=y)
+        s = sin_a * np.sqrt(1 - y * y)
+        # (cos_a acos(y) - x s) sin^2 + atan(s / x)
+        part = np.arccos(y)
+        part *= cos_a
+        part -= x * s
+        part *= sin2
+        part += np.arctan2(s, x)
+        part[above] = (np.pi * sin2 * cos_a)[above]         # pi sin^2 cos_a
+        e.append(np.maximum(part, 0, out=part))
+    disk, sphere = e
+    out = np.divide(disk, sphere, out=np.zeros_like(disk), where=sphere > 0)
+    return np.clip(out, 0, 1, out=out)
+
+
+def apply_factors(g, wx, wy, wz, dist, cos_l, lights, light_idx, normal=None, light_normal=None,
+                  cos_i=None) -> None:
     """g (R,) float32 *= soft * spot (module docstring) for the pairs whose
     oriented light light_idx (R,) belongs to a sphere with a factor; wx, wy,
     wz (R,) the unit direction x -> y, dist (R,) |y - x|, cos_l (R,) the
-    emitter cosine (>= 0; g is already 0 where it was clamped). Every pair
-    of the block at once (rows without a factor give exactly 1)."""
+    emitter cosine (>= 0; g is already 0 where it was clamped). normal
+    (R, >=3) the receivers' unit shading normals n_x (columns 0:3),
+    light_normal (R, >=3) the lights' n_y (None: from the lights' arrays),
+    cos_i (R,) the signed dot(n_x, wi) if already computed: where the
+    sphere straddles x's horizon Soft Falloff is horizon_factor (normal
+    None: d^2 / (d^2 + r^2) everywhere). Every pair of the block at once
+    (rows without a factor give exactly 1)."""
     ft = factor_table(lights)
     if ft is None or not light_idx.size:
         return
@@ -131,9 +197,13 @@ def apply_factors(g, wx, wy, wz, dist, cos_l, lights, light_idx) -> None:
         dc2 += t
         dc2 += r2
         dc2 += EPS
+        horizon = None if normal is None else _horizon_rows(wx, wy, wz, dist, r, dc2, r2, lights, light_idx,
+                                                             normal, light_normal, cos_i)
         # soft = d_c^2 / (d_c^2 + r^2)
         r2 += dc2
         np.divide(dc2, r2, out=dc2)
+        if horizon is not None:
+            dc2[horizon[0]] = horizon[1]
         g *= dc2
     if ft.spot is not None:
         rows = np.take(ft.spot, idx, axis=0).T.copy()     # (8, R): contiguous columns
@@ -153,10 +223,39 @@ def apply_factors(g, wx, wy, wz, dist, cos_l, lights, light_idx) -> None:
         g *= spot
 
 
+def _horizon_rows(wx, wy, wz, dist, r, dc2, r2, lights, light_idx, normal, light_normal, cos_i):
+    """(rows (H,), factor (H,) float32) of the pairs whose Soft Falloff
+    sphere straddles x's horizon (|h| < r, h = dot(n_x, c - x) = |y - x|
+    dot(n_x, wi) - r dot(n_x, n_y); r = 0 rows never), or None."""
+    if cos_i is None:
+        cos_i = wx * normal[:, 0]
+        cos_i += wy * normal[:, 1]
+        cos_i += wz * normal[:, 2]
+    if light_normal is None:
+        light_normal = np.take(_field(lights, "oriented_normal"), light_idx, axis=0)
+    # h = |y - x| dot(n_x, wi) - r dot(n_x, n_y)
+    q = normal[:, 0] * light_normal[:, 0]
+    q += normal[:, 1] * light_normal[:, 1]
+    q += normal[:, 2] * light_normal[:, 2]
+    q *= r
+    h = dist * cos_i
+    h -= q
+    np.abs(h, out=q)
+    np.less(q, r, out=q)
+    rows = np.flatnonzero(q)
+    if not rows.size:
+        return None
+    d2 = np.take(dc2, rows).astype(np.float64)
+    rr2 = np.take(r2, rows).astype(np.float64)
+    keep = d2 > rr2                                         # (x inside the sphere: no light reaches it)
+    rows = rows[keep]
+    return rows, horizon_factor(np.take(h, rows), d2[keep], rr2[keep]).astype(np.float32)
+
+
 SOFT_RAY_MIN = 0.3   # r / |y - x| below which a Soft Falloff light's shadow ray stays on the sphere
 
 
-def soft_falloff_rays(position, point_idx, lights, light_idx, wi, tfar, lit, ray_offset) -> None:
+def soft_falloff_rays(position, point_idx, lights, light_idx, wi, tfar, lit, ray_offset, geo_normal=None) -> None:
     """Shadow rays of Soft Falloff spheres' lights end on Cycles' disk: for
     the pairs (point_idx (R,) into position (P,3), oriented light_idx (R,))
     whose light belongs to a sphere with Soft Falloff and whose M*G is
@@ -169,7 +268,13 @@ def soft_falloff_rays(position, point_idx, lights, light_idx, wi, tfar, lit, ray
     sin(theta') = sin(theta) d / sqrt(d^2 + r^2), which maps solid angle
     uniformly onto solid angle, silhouette onto rim: y' = c + d tan(theta') u
     (u the azimuth's unit vector). M*G keeps the sphere's light (times the
-    soft factor, apply_factors); the shadows are the disk's."""
+    soft factor, apply_factors); the shadows are the disk's. geo_normal
+    (P,3) the points' geometric normals, or None: where the sphere straddles
+    x's horizon a ray to the disk can point below x's surface while y is
+    above it (the centre below the plane); such a ray would be blocked by
+    the surface it leaves, where Cycles' disk sample of that light is simply
+    not there (its horizon is in apply_factors' factor): those pairs keep
+    the ray to y on the sphere."""
     ft = factor_table(lights)
     if ft is None or ft.soft_r is None or not light_idx.size:
         return
@@ -207,6 +312,11 @@ def soft_falloff_rays(position, point_idx, lights, light_idx, wi, tfar, lit, ray
     perp -= x                                               # y' - x
     dist = np.sqrt(np.einsum("ij,ij->i", perp, perp))
     perp /= np.maximum(dist, EPS)[:, None]
+    if geo_normal is not None:
+        ng = np.take(geo_normal, rows if point_idx is None else np.take(point_idx, rows), axis=0)
+        above = np.einsum("ij,ij->i", perp, ng) > 0         # dot(n_g, y' - x) > 0
+        if not above.all():
+            rows, perp, dist = rows[above], perp[above], dist[above]
     wi[rows] = perp
     tfar[rows] = dist - np.float32(ray_offset)              # tfar = |y' - x| - offset
 

@@ -280,3 +280,148 @@ def test_soft_falloff_shadow_rays_end_on_the_disk(d):
     wi2, tfar2 = (v / dist[:, None]).astype(np.float32), dist.astype(np.float32)
     soft_falloff_rays(x, np.zeros(idx.size, np.int64), hard, idx, wi2, tfar2, lit, 0.0)
     np.testing.assert_array_equal(tfar2, dist.astype(np.float32))
+
+
+def _cone_quadrature(cos_a, sin2, n=600):
+    """E / L of a uniform cone (half-angle sin^2 = sin2, axis at cos_a to
+    the normal z) clipped by the horizon, by the midpoint rule over the
+    cone's (cos theta, phi): another way than sphere_lights.cone_irradiance."""
+    cs = math.sqrt(1 - sin2)
+    ct = 1 - (np.arange(n) + 0.5) / n * (1 - cs)                # uniform in solid angle
+    ph = (np.arange(2 * n) + 0.5) / (2 * n) * 2 * math.pi
+    ct, ph = np.meshgrid(ct, ph, indexing="ij")
+    st = np.sqrt(1 - ct * ct)
+    sa = math.sqrt(1 - cos_a * cos_a)
+    z = ct * cos_a - st * np.cos(ph) * sa                       # dot(n, direction)
+    return 2 * math.pi * (1 - cs) * np.maximum(z, 0).mean()
+
+
+def test_cone_irradiance_against_quadrature():
+    """sphere_lights.cone_irradiance (the clipped cone's closed form) against
+    the midpoint rule, above, across and below the horizon."""
+    from lightcuts_core.sphere_lights import cone_irradiance
+    for cos_a in (0.95, 0.6, 0.3, 0.1, 0.0, -0.1, -0.3, -0.6):
+        for sin2 in (0.01, 0.1, 0.3, 0.6, 0.9):
+            want = _cone_quadrature(cos_a, sin2)
+            got = float(cone_irradiance(cos_a, sin2))
+            assert abs(got - want) <= 2e-5 * max(want, 1e-3), (cos_a, sin2, got, want)
+
+
+@pytest.mark.parametrize("zc", [0.2, 0.1, 0.0, -0.1, -0.2])
+def test_soft_falloff_on_the_horizon_is_the_clipped_disk(zc):
+    """A Soft Falloff sphere of radius 0.3 m through the floor (its centre
+    at height zc, part of it below every nearby floor point's tangent
+    plane): the floor's irradiance is Cycles' disk (sin^2 = r^2 / (d^2 +
+    r^2), facing x) clipped by the horizon, L cone_irradiance(zc / d, .);
+    d^2 / (d^2 + r^2) times the clipped sphere (the factor before) is up to
+    27% (zc = 0) and many times (zc < 0) too bright there."""
+    from lightcuts_core.sphere_lights import cone_irradiance
+    r, L = 0.3, 2.0
+    xy = [(0.45, 0.0), (0.6, 0.2), (1.0, 0.0), (2.0, 0.5), (0.0, 1.1)]
+    d2 = np.array([x * x + y * y + zc * zc for x, y in xy])
+    cos_a = zc / np.sqrt(d2)
+    want = L * cone_irradiance(cos_a, r * r / (d2 + r * r))
+    before = L * cone_irradiance(cos_a, r * r / d2) * d2 / (d2 + r * r)
+    part, shape = _sphere_fields((0.0, 0.0, zc), r, (L, L, L), True)
+    got = _irradiance_sum(_floor_points(xy), _lights([part], [shape]))
+    np.testing.assert_allclose(got, want, rtol=2e-3)
+    assert (before / want).max() > 1.02
+
+
+def test_horizon_factor_is_within_0_1_and_not_the_soft_factor():
+    """horizon_factor over random straddling configurations: in [0, 1]
+    (the light tree's bounds, which leave the factors out, stay >= every
+    pair's M*G) and no more than d^2 / (d^2 + r^2) (clipping the sphere's
+    cone only removes negative cosines, so the clipped sphere gives at
+    least pi sin^2 cos(alpha)), which it equals on the rim (|h| -> r) and
+    is well below for some pairs."""
+    from lightcuts_core.sphere_lights import horizon_factor
+    rng = np.random.default_rng(4)
+    r = rng.uniform(0.01, 1.0, 100000)
+    d2 = (r * rng.uniform(1.0001, 20, r.size)) ** 2
+    h = r * rng.uniform(-1, 1, r.size)
+    f = horizon_factor(h, d2, r * r)
+    soft = d2 / (d2 + r * r)
+    assert np.all((f >= 0) & (f <= 1))
+    assert np.all(f <= soft * (1 + 1e-9)) and (f < soft * 0.8).any()
+    rim = horizon_factor(r * (1 - 1e-9), d2, r * r)
+    np.testing.assert_allclose(rim, soft, rtol=1e-6)
+
+
+def _floor_sphere_scene():
+    """tiny_scene with a Soft Falloff sphere of 0.35 m sunk into the floor
+    (centre at z = 0.05) by the occluder, and its own lights."""
+    base = testscenes.tiny_scene(48, 36)
+    part, shape = _sphere_fields((0.8, 0.2, 0.05), 0.35, (2.0, 1.8, 1.5), True, n=1024, seed=2)
+    own = (base.oriented_position, base.oriented_normal, base.oriented_intensity)
+    lights = _lights([part, own], [shape])
+    lights.pop("sphere_visibility")
+    return dataclasses.replace(base, **lights, sphere_visibility=np.zeros(1, np.int32)).validate()
+
+
+def test_lightcuts_at_error_0_equals_the_reference_on_the_horizon():
+    """The sphere sunk into the floor: Lightcuts at error 0 (every light its
+    own cluster) equals the exact reference (they share the horizon factor
+    and the disk's rays), plain, block cuts, lower bounds; the factor
+    changes the image (against d^2 / (d^2 + r^2) everywhere)."""
+    from lightcuts_core import sphere_lights
+    scene = _floor_sphere_scene()
+    renderer = Renderer(scene)
+    try:
+        ref = renderer.render(RenderSettings(reference=True)).radiance
+        for kw in (dict(block_cuts=False, visibility_grid=False), dict(block_cuts=True, visibility_grid=False),
+                   dict(block_cuts=False, visibility_grid=False, lower_bounds=True)):
+            img = renderer.render(RenderSettings(error=0.0, max_cut=10 ** 7, **kw)).radiance
+            np.testing.assert_allclose(img, ref, rtol=2e-4, atol=1e-6 * ref.max(), err_msg=str(kw))
+    finally:
+        renderer.close()
+    orig = sphere_lights._horizon_rows
+    sphere_lights._horizon_rows = lambda *a, **k: None          # the factor before: soft everywhere
+    try:
+        r2 = Renderer(scene)
+        try:
+            before = r2.render(RenderSettings(reference=True)).radiance
+        finally:
+            r2.close()
+    finally:
+        sphere_lights._horizon_rows = orig
+    y, yb = ref @ _lum(), before @ _lum()
+    lit = y > 1e-3 * y.max()
+    print(f"d^2/(d^2+r^2) everywhere instead: {int((yb[lit] > 1.02 * y[lit]).sum())} of {int(lit.sum())} lit "
+          f"pixels > 2% brighter, max {100 * (yb[lit] / y[lit]).max() - 100:.1f}%")
+    assert (yb[lit] / y[lit]).max() > 1.05
+
+
+def test_tree_bounds_hold_over_horizon_pairs():
+    """Every node of the light forest over the sunk sphere bounds the
+    shaded M*G (with the horizon factor) of each oriented light below it,
+    at floor points around the sphere (where it straddles their horizon)."""
+    from lightcuts_core.bounds import upper_bound_mg
+    from lightcuts_core.lightforest import LightForest
+    scene = _floor_sphere_scene()
+    forest = LightForest.build(scene, seed=0)
+    oriented = np.flatnonzero(forest.kind == 1)
+    parent = np.full(forest.rep.shape[0], -1)
+    inner = oriented[~forest.leaf[oriented]]
+    parent[forest.shared[inner]] = inner
+    parent[forest.other[inner]] = inner
+    leaves = oriented[forest.leaf[oriented]]
+    anc, leaf = [leaves], [leaves]                               # (ancestor, leaf) pairs, the leaf itself first
+    up = parent[leaves]
+    while (up >= 0).any():
+        keep = up >= 0
+        anc.append(up[keep])
+        leaf.append(leaves[keep])
+        leaves, up = leaves[keep], parent[up[keep]]
+    anc, leaf = np.concatenate(anc), np.concatenate(leaf)
+    ang = np.linspace(0, 2 * math.pi, 7, endpoint=False)
+    xy = [(0.8 + s * math.cos(a), 0.2 + s * math.sin(a)) for s in (0.4, 0.5, 0.8) for a in ang]
+    points = _floor_points(xy)
+    p = len(xy)
+    pt = np.repeat(np.arange(p), anc.size)
+    nodes, lights = np.tile(anc, p), np.tile(forest.rep[leaf], p)
+    mg, _, _ = eval_mg("oriented", points, pt, scene, lights)
+    ub = upper_bound_mg("oriented", points, pt, forest.bbox_min[nodes], forest.bbox_max[nodes],
+                        forest.cone_axis[nodes], forest.cone_cos[nodes])
+    assert (mg[:, 0] > 0).sum() > 1000
+    assert np.all(ub >= mg), (mg - ub).max()

@@ -16,11 +16,13 @@ pixel-centre sampling, cached in --ref-dir) and by the engine (spp 1,
 4,096 lights, error 0.005, as tests/addon/test_sphere_light.py;
 LC_NO_GRID=1: without the visibility grid). Prints the mean relative
 luminance error, bias and 95th percentile over the lit pixels
-(check_units.compare), and over the "horizon" pixels: where Cycles' Soft
+(check_units.compare), and the mean, bias and largest relative error
+over the "horizon" pixels: where Cycles' Soft
 Falloff image differs from its own sphere image by more than 5% against
 their neighbourhood's ratio (measured: BoxA's side face, whose horizon
-the light straddles, where the factor is not exact: the disk and the
-sphere are cut differently by the horizon). Soft Falloff off (the
+the light straddles, where d^2 / (d^2 + r^2) alone is not exact: the
+disk and the sphere are cut differently by the horizon;
+sphere_lights.horizon_factor). Soft Falloff off (the
 sphere, which the engine renders as Cycles does) is the control. (A
 radius above ~0.64 m puts the sphere into BoxA's top corner: no longer a
 valid scene.)
@@ -82,7 +84,7 @@ def main(argv=None):
         pass
     os.makedirs(args.ref_dir, exist_ok=True)
     print(f"{'radius':>6} {'soft':>5} {'mean':>7} {'bias':>7} {'p95':>7} {'horizon px':>10} "
-          f"{'hor. mean':>9} {'hor. bias':>9}", flush=True)
+          f"{'hor. mean':>9} {'hor. bias':>9} {'hor. max':>8}", flush=True)
     for r in args.radius:
         refs = {soft: _cycles(r, soft, args.samples, os.path.join(args.ref_dir, f"soft{int(soft)}_{r:g}.exr"))
                 for soft in (False, True)}
@@ -105,7 +107,7 @@ def main(argv=None):
             bias = (y[pm] - yr[pm]).sum() / yr[pm].sum() if pm.any() else 0.0
             print(f"{r:6.2f} {'on' if soft else 'off':>5} {100 * st['mean_rel_err']:6.2f}% {100 * st['bias']:+6.2f}% "
                   f"{100 * st['p95_rel_err']:6.2f}% {int(pm.sum()):10d} {100 * rel.mean():8.2f}% "
-                  f"{100 * bias:+8.2f}%", flush=True)
+                  f"{100 * bias:+8.2f}% {100 * rel.max():7.2f}%", flush=True)
 
 
 if __name__ == "__main__":
