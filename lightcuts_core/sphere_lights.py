@@ -16,11 +16,15 @@ multiply the M*G of each such oriented light y for a shaded point x
 
       soft = d^2 / (d^2 + r^2)         (1 far away, 1/2 at d = r)
 
-  exactly wherever both cones are above x's horizon (always on a plane
-  farther than r from c; where the light straddles x's horizon it is
-  not, measured in tools/bench/bench_soft_falloff.py); the sphere's
+  exactly wherever both cones are above x's horizon (on a plane farther
+  than r from c). Where the sphere straddles x's horizon (|h| < r, h =
+  dot(n_x, c - x) the centre's height over x's tangent plane) both cones
+  are clipped by it, and differently: the factor is then the clipped
+  disk's irradiance over the clipped sphere's (horizon_factor,
+  cone_irradiance: Snyder 1996), <= d^2 / (d^2 + r^2). The sphere's
   oriented lights' shadow rays end on the disk (soft_falloff_rays), so
-  the shadows are the disk's. With
+  the shadows are the disk's (but a ray that would leave below x's
+  surface keeps the sphere's end). With
   y = c + r n_y and cos_l = dot(n_y, x - y) / |x - y| (the emitter cosine):
   d^2 = |y - x|^2 + 2 r |y - x| cos_l + r^2.
 - a spot's cone (``sphere_spot_cos_half`` >= -1): Cycles attenuates each

@@ -425,3 +425,31 @@ def test_tree_bounds_hold_over_horizon_pairs():
                         forest.cone_axis[nodes], forest.cone_cos[nodes])
     assert (mg[:, 0] > 0).sum() > 1000
     assert np.all(ub >= mg), (mg - ub).max()
+
+
+def test_disk_rays_below_the_surface_keep_the_sphere():
+    """A Soft Falloff sphere whose centre is 0.1 m below the floor: from a
+    floor point 0.45 m away some lights above the floor map onto disk
+    points below it (the disk faces x, its axis points down); with the
+    points' geometric normals those rays keep the sphere's ends (above the
+    floor: not blocked by the floor they leave), the others end on the disk."""
+    from lightcuts_core.sphere_lights import soft_falloff_rays
+    r, centre = 0.3, np.array([0.0, 0.0, -0.1])
+    lights = _lights(*zip(_sphere_fields(centre, r, (1, 1, 1), True, n=4096, seed=5)))
+    x = np.float32([[0.45, 0.0, 0.0]])
+    n = np.float32([[0, 0, 1]])
+    y = lights["oriented_position"].astype(np.float64)
+    v = y - x
+    dist = np.linalg.norm(v, axis=1)
+    lit = (-np.einsum("ij,ij->i", lights["oriented_normal"], v) > 0) & (v[:, 2] > 0)
+    idx = np.arange(y.shape[0])
+    ends = []
+    for normal in (None, n):
+        wi, tfar = (v / dist[:, None]).astype(np.float32), dist.astype(np.float32)
+        soft_falloff_rays(x, np.zeros(idx.size, np.int64), lights, idx, wi, tfar, lit, 0.0, geo_normal=normal)
+        ends.append(x + wi * tfar[:, None])
+    below = lit & (ends[0][:, 2] < 0)
+    assert below.sum() > 5                                       # without normals: rays into the floor
+    assert np.all(ends[1][lit][:, 2] > 0)
+    np.testing.assert_allclose(ends[1][below], y[below], atol=1e-5)
+    np.testing.assert_array_equal(ends[1][lit & ~below], ends[0][lit & ~below])
