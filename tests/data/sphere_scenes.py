@@ -25,6 +25,7 @@ RADIUS = 0.3
 
 
 SPOT_RADII = {"SpotNarrow": (0.25, True), "SpotHard": (0.2, False)}   # (radius, Soft Falloff)
+HORIZON_CENTRE = (0.0, -1.4, 0.1)    # build_sphere_horizon_scene: 0.1 m above the floor, r = RADIUS
 
 
 def build_sphere_scene(soft: bool = False):
@@ -44,5 +45,22 @@ def build_spot_sphere_scene():
         light = bpy.data.objects[name].data
         light.shadow_soft_size = radius
         light.use_soft_falloff = soft
+    bpy.context.view_layer.update()
+    return scene
+
+
+def build_sphere_horizon_scene():
+    """PointWarm alone (the other two points removed) with Soft Falloff, r =
+    0.3 m, its centre at HORIZON_CENTRE, 0.1 m above the floor in front of
+    the boxes: the sphere crosses the floor, so for every floor point part
+    of it is below the tangent plane (the horizon case of
+    lightcuts_core.sphere_lights.horizon_factor). Floor points within r of
+    the centre are inside the sphere (the engine's oriented lights all face
+    away from them, Cycles' disk lights them: tests/addon/test_sphere_light.py
+    leaves them out)."""
+    scene = build_sphere_scene(soft=True)
+    for name in ("PointExposure", "PointTemperature"):
+        bpy.data.objects.remove(bpy.data.objects[name], do_unlink=True)
+    bpy.data.objects["PointWarm"].location = HORIZON_CENTRE
     bpy.context.view_layer.update()
     return scene
