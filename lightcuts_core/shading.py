@@ -1072,10 +1072,11 @@ def _fast_path(kind, light_idx) -> bool:
             and np.issubdtype(light_idx.dtype, np.integer))
 
 
-def eval_mg_rays(kind: str, points: ShadingPoints, point_idx, lights, light_idx, ray_offset):
+def eval_mg_rays(kind: str, points: ShadingPoints, point_idx, lights, light_idx, ray_offset, tracer=None):
     """eval_mg for shadow rays (shadow.shadowed_mg): returns (mg (R,3), wi
     (R,3), tfar (R,) = dist - ray_offset (float32), lit (R,) bool = M*G > 0
-    in some channel)."""
+    in some channel). tracer: the scene's (Soft Falloff spheres cut by
+    geometry, sphere_lights.cut_rows) or None."""
     light_idx = np.asarray(light_idx)
     ray_offset = np.float32(ray_offset)
     if _fast_path(kind, light_idx):
@@ -1089,7 +1090,7 @@ def eval_mg_rays(kind: str, points: ShadingPoints, point_idx, lights, light_idx,
     if kind == "oriented":
         # Soft Falloff spheres: their lights' shadow rays end on Cycles' disk (sphere_lights.py)
         soft_falloff_rays(points.position, point_idx, lights, light_idx, wi, tfar, lit, ray_offset,
-                          geo_normal=points.geo_normal)
+                          geo_normal=points.geo_normal, tracer=tracer)
     return mg, wi, tfar, lit
 
 

@@ -121,10 +121,11 @@ def shadowed_mg(kind, points, pt, light, scene, tracer, offset_scale, timer, kno
     with timer("shading"):
         # Rays stop 2 offsets short of the light: tfar = d - 2 offset.
         if rules is not None and rules.lobes is not None:
-            mg, wi, tfar, lit = _eval_lobes(kind, points, pt, light, scene, rules, np.float32(2 * offset_scale))
+            mg, wi, tfar, lit = _eval_lobes(kind, points, pt, light, scene, rules, np.float32(2 * offset_scale),
+                                            tracer)
         else:
             mg, wi, tfar, lit = shading.eval_mg_rays(kind, points, pt, scene, light,
-                                                     np.float32(2 * offset_scale))
+                                                     np.float32(2 * offset_scale), tracer)
         if known_visible is not None:
             lit &= ~known_visible
         if rules is not None:
@@ -167,14 +168,15 @@ def shadowed_mg(kind, points, pt, light, scene, tracer, offset_scale, timer, kno
     return mg, pl
 
 
-def _eval_lobes(kind, points, pt, light, scene, rules, ray_offset):
+def _eval_lobes(kind, points, pt, light, scene, rules, ray_offset, tracer=None):
     """shading.eval_mg_rays of pairs whose sets light only some lobes
     (lightsets.SET_NO_DIFFUSE / SET_NO_GLOSSY): each lobe combination on
     its copy of the points (LightSets.lobe_points)."""
     lobes = np.take(rules.lobes, np.take(rules.set_of[kind], light))
     present = np.unique(lobes)
     if present.size == 1:
-        return shading.eval_mg_rays(kind, rules.lobe_points(points, int(present[0])), pt, scene, light, ray_offset)
+        return shading.eval_mg_rays(kind, rules.lobe_points(points, int(present[0])), pt, scene, light, ray_offset,
+                                    tracer)
     n = pt.shape[0]
     mg = np.zeros((n, 3), np.float32)
     wi = np.zeros((n, 3), np.float32)
@@ -183,7 +185,7 @@ def _eval_lobes(kind, points, pt, light, scene, rules, ray_offset):
     for lobe in present:   # (a loop over lobe combinations, at most 4)
         sel = np.flatnonzero(lobes == lobe)
         m, w, t, li = shading.eval_mg_rays(kind, rules.lobe_points(points, int(lobe)), np.take(pt, sel), scene,
-                                           np.take(light, sel), ray_offset)
+                                           np.take(light, sel), ray_offset, tracer)
         mg[sel], wi[sel], tfar[sel], lit[sel] = m, w, t, li
     return mg, wi, tfar, lit
 

@@ -257,9 +257,60 @@ def _horizon_rows(wx, wy, wz, dist, r, dc2, r2, lights, light_idx, normal, light
 
 
 SOFT_RAY_MIN = 0.3   # r / |y - x| below which a Soft Falloff light's shadow ray stays on the sphere
+CUT_DIRECTIONS = 64  # rays from a Soft Falloff sphere's centre that look for geometry within r
+_CUTS: dict = {}     # id(Scene.sphere_first) -> (arrays, weakref(tracer), rows): the last scenes' cut tables
 
 
-def soft_falloff_rays(position, point_idx, lights, light_idx, wi, tfar, lit, ray_offset, geo_normal=None) -> None:
+def _fibonacci_directions(n):
+    """(n, 3) float32 unit vectors spread evenly over the sphere."""
+    k = np.arange(n) + 0.5
+    z = 1 - 2 * k / n
+    phi = k * np.pi * (3 - np.sqrt(5))                      # the golden angle
+    s = np.sqrt(1 - z * z)
+    return np.stack([s * np.cos(phi), s * np.sin(phi), z], axis=1).astype(np.float32)
+
+
+def cut_rows(lights, tracer) -> np.ndarray | None:
+    """(Nf + 1,) bool over the FactorTable's rows: the oriented light
+    belongs to a Soft Falloff sphere that the scene's geometry cuts (one of
+    CUT_DIRECTIONS rays from its centre hits a triangle within r: a light
+    sunk into a floor or a wall, which Soft Falloff is meant for), or None
+    when there is none (or no tracer). Seen from a far point, the floor
+    hides less of such a sphere than of Cycles' disk facing that point (the
+    sphere's front bulges over the floor line), so their shadow rays go to
+    the disk at every distance (soft_falloff_rays). Cached per scene arrays
+    and tracer."""
+    ft = factor_table(lights)
+    if tracer is None or ft is None or ft.soft_r is None:
+        return None
+    first = _field(lights, "sphere_first")
+    arrays = tuple(_field(lights, n) for n in ("sphere_first", "sphere_count", "sphere_radius", "sphere_disk",
+                                                "sphere_center"))
+    hit = _CUTS.get(id(first))
+    if hit is not None and hit[1]() is tracer and all(a is b for a, b in zip(hit[0], arrays)):
+        return hit[2]
+    first, count, radius, disk, centre = (np.asarray(a) for a in arrays)
+    soft = np.flatnonzero((disk != 0) & (count > 0) & (radius > 0))
+    rows = None
+    if soft.size:
+        dirs = _fibonacci_directions(CUT_DIRECTIONS)
+        origin = np.repeat(centre[soft].astype(np.float32), CUT_DIRECTIONS, axis=0)
+        direction = np.tile(dirs, (soft.size, 1))
+        tfar = np.repeat(radius[soft].astype(np.float32), CUT_DIRECTIONS)
+        cut = tracer.occluded(origin, direction, tfar).reshape(soft.size, CUT_DIRECTIONS).any(axis=1)
+        if cut.any():
+            k = soft[cut]
+            rows = np.zeros(ft.n + 1, bool)
+            rows[np.concatenate([np.arange(f, f + c) for f, c in zip(first[k], count[k])])] = True
+    if len(_CUTS) > 8:
+        _CUTS.clear()
+    import weakref
+    _CUTS[id(arrays[0])] = (arrays, weakref.ref(tracer), rows)
+    return rows
+
+
+def soft_falloff_rays(position, point_idx, lights, light_idx, wi, tfar, lit, ray_offset, geo_normal=None,
+                      tracer=None) -> None:
     """Shadow rays of Soft Falloff spheres' lights end on Cycles' disk: for
     the pairs (point_idx (R,) into position (P,3), oriented light_idx (R,))
     whose light belongs to a sphere with Soft Falloff and whose M*G is
@@ -278,14 +329,20 @@ def soft_falloff_rays(position, point_idx, lights, light_idx, wi, tfar, lit, ray
     above it (the centre below the plane); such a ray would be blocked by
     the surface it leaves, where Cycles' disk sample of that light is simply
     not there (its horizon is in apply_factors' factor): those pairs keep
-    the ray to y on the sphere."""
+    the ray to y on the sphere. tracer (raytrace.Tracer or None): the
+    lights of spheres it finds cut by geometry (cut_rows) take the disk's
+    rays at every distance."""
     ft = factor_table(lights)
     if ft is None or ft.soft_r is None or not light_idx.size:
         return
     r = np.take(ft.soft_r, np.minimum(light_idx, ft.n))
     # (only where r > SOFT_RAY_MIN |y - x|: farther, the disk's ray is the
-    # sphere's to within sin(theta') / sin(theta) - 1 < 0.5%)
+    # sphere's to within sin(theta') / sin(theta) - 1 < 0.5%; but a sphere
+    # cut by geometry is shadowed differently at any distance)
     near = r > np.float32(SOFT_RAY_MIN) * tfar
+    cut = cut_rows(lights, tracer)
+    if cut is not None:
+        near |= np.take(cut, np.minimum(light_idx, ft.n))
     near &= lit
     rows = np.flatnonzero(near)
     if rows.size == 0:

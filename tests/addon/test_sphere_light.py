@@ -86,6 +86,79 @@ def test_soft_falloff_matches_cycles(addon):
     assert off["bias"] > 2 * abs(stats["bias"]) and off["bias"] > BIAS, off
 
 
+def _floor_distance(record, centre):
+    """(H, W) distance from the light's centre to where each pixel centre's
+    camera ray meets the floor plane z = 0 (inf where it does not)."""
+    from lightcuts_core import camera
+    s = record["scene"]
+    py, px = np.mgrid[0:s.height, 0:s.width]
+    o, d = camera.generate_rays(s, px.ravel() + 0.5, py.ravel() + 0.5)
+    t = -o[:, 2] / np.minimum(d[:, 2], -1e-9)
+    p = o + t[:, None] * d
+    dist = np.linalg.norm(p - np.asarray(centre), axis=1)
+    return np.where(d[:, 2] < 0, dist, np.inf).reshape(s.height, s.width)
+
+
+def _horizon_render(patch=None):
+    from blender_scenes import render_lightcuts
+    from lightcuts_core import sphere_lights
+    scene = sphere_scenes.build_sphere_horizon_scene()
+    scene.render.engine = "LIGHTCUTS"
+    props = scene.lightcuts
+    props.spp, props.light_budget, props.error, props.use_processes = 1, 4096, 0.005, False
+    saved = {name: getattr(sphere_lights, name) for name in (patch or {})}
+    try:
+        for name, value in (patch or {}).items():
+            setattr(sphere_lights, name, value)
+        record = render_lightcuts(scene)
+    finally:
+        for name, value in saved.items():
+            setattr(sphere_lights, name, value)
+    assert record["error"] is None, record["reports"]
+    return record
+
+
+def test_soft_falloff_on_the_horizon_matches_cycles(addon):
+    """PointWarm alone with Soft Falloff, r 0.3 m, its centre 0.1 m above
+    the floor (sphere_scenes.build_sphere_horizon_scene): the sphere
+    crosses the floor, so on every floor point part of it is below the
+    horizon (sphere_lights.horizon_factor), and the floor cuts it (its
+    shadow rays go to the disk at every distance: sphere_lights.cut_rows).
+    Over the lit pixels outside the sphere's footprint (floor points
+    farther than 1.1 r from the centre; inside it the engine is black
+    where Cycles' disk lights the floor: not handled) mean <= 1%, p95 <=
+    2%; over the ring from 1.1 r to 1 m, where the horizon factor differs
+    most from d^2/(d^2+r^2), max <= 3%. With d^2/(d^2+r^2) everywhere (the
+    factor before) the ring's max is > 10%; with the sphere's rays beyond
+    r / SOFT_RAY_MIN (no cut test) the p95 is > 2x the bound."""
+    ref = _reference("sphere_horizon")
+    r = sphere_scenes.RADIUS
+    record = _horizon_render()
+    dc = _floor_distance(record, sphere_scenes.HORIZON_CENTRE)
+    lum = check_units.LUMINANCE
+    yr = ref @ lum
+    lit = (yr > 0.01 * yr.mean()) & (dc > 1.1 * r)
+    ring = lit & (dc < 1.0)
+
+    def rel(rec):
+        y = rec["result"].radiance.astype(np.float64) @ lum
+        return np.abs(y - yr) / np.maximum(yr, 1e-12), (y[lit] - yr[lit]).sum() / yr[lit].sum()
+
+    err, bias = rel(record)
+    before, _ = rel(_horizon_render({"_horizon_rows": lambda *a, **k: None}))
+    uncut, _ = rel(_horizon_render({"cut_rows": lambda *a, **k: None}))
+    p95 = np.percentile(err[lit], 95)
+    print(f"sphere through the floor, Soft Falloff: {int(lit.sum())} px mean |rel err| {100 * err[lit].mean():.2f}%, "
+          f"bias {100 * bias:+.2f}%, p95 {100 * p95:.2f}%; ring 1.1 r - 1 m ({int(ring.sum())} px) mean "
+          f"{100 * err[ring].mean():.2f}%, max {100 * err[ring].max():.2f}%; d^2/(d^2+r^2) everywhere: ring mean "
+          f"{100 * before[ring].mean():.2f}%, max {100 * before[ring].max():.2f}%; no cut test: p95 "
+          f"{100 * np.percentile(uncut[lit], 95):.2f}%; {int(((dc <= r) & (yr > 0)).sum())} px inside the sphere")
+    assert err[lit].mean() <= 0.01 and p95 <= 0.02
+    assert err[ring].max() <= 0.03
+    assert before[ring].max() > 0.10
+    assert np.percentile(uncut[lit], 95) > 0.04
+
+
 def test_spot_radius_matches_cycles(addon):
     """SpotNarrow r = 0.25 m (Soft Falloff) and SpotHard r = 0.2 m (a
     sphere) with their cones: <= 2% mean, bias <= 0.5%; the same spots as

@@ -453,3 +453,45 @@ def test_disk_rays_below_the_surface_keep_the_sphere():
     assert np.all(ends[1][lit][:, 2] > 0)
     np.testing.assert_allclose(ends[1][below], y[below], atol=1e-5)
     np.testing.assert_array_equal(ends[1][lit & ~below], ends[0][lit & ~below])
+
+
+def test_spheres_cut_by_geometry_take_the_disk_rays_at_any_distance():
+    """sphere_lights.cut_rows: the sphere sunk into the floor is cut (its
+    lights flagged), a Soft Falloff sphere in the air is not; with the
+    scene's tracer a far point's rays to the cut sphere's lights end on
+    the disk (without it, farther than r / SOFT_RAY_MIN, on the sphere)."""
+    from lightcuts_core.raytrace import Tracer
+    from lightcuts_core.sphere_lights import SOFT_RAY_MIN, cut_rows, soft_falloff_rays
+    base = _floor_sphere_scene()
+    air_part, air = _sphere_fields((-1.0, -0.3, 1.6), 0.3, (1.0, 1.0, 1.0), True, n=512, first=1024, seed=3)
+    own = (base.oriented_position[1024:], base.oriented_normal[1024:], base.oriented_intensity[1024:])
+    sunk_part = (base.oriented_position[:1024], base.oriented_normal[:1024], base.oriented_intensity[:1024])
+    _, sunk = _sphere_fields((0.8, 0.2, 0.05), 0.35, (2.0, 1.8, 1.5), True, n=1024, seed=2)
+    lights = _lights([sunk_part, air_part, own], [sunk, air])
+    lights.pop("sphere_visibility")
+    scene = dataclasses.replace(base, **lights, sphere_visibility=np.zeros(2, np.int32)).validate()
+    tracer = Tracer(scene.tri_vertices, threads=1)
+    try:
+        rows = cut_rows(scene, tracer)
+        assert rows[:1024].all() and not rows[1024:].any()
+        assert cut_rows(scene, None) is None
+        x = np.float32([[-1.2, -1.6, 0.0]])                       # 2.6 m from the sunk sphere's centre
+        idx = np.arange(1024)
+        v = scene.oriented_position[idx] - x
+        dist = np.linalg.norm(v, axis=1)
+        lit = (-np.einsum("ij,ij->i", scene.oriented_normal[idx], v) > 0) & (v[:, 2] > 0)
+        assert 0.35 < SOFT_RAY_MIN * dist.min()
+        ends = []
+        for t in (None, tracer):
+            wi, tfar = (v / dist[:, None]).astype(np.float32), dist.astype(np.float32)
+            soft_falloff_rays(x, np.zeros(idx.size, np.int64), scene, idx, wi, tfar, lit, 0.0,
+                              geo_normal=np.float32([[0, 0, 1]]), tracer=t)
+            ends.append(x + wi * tfar[:, None])
+        np.testing.assert_allclose(ends[0], scene.oriented_position[idx], atol=1e-5)
+        axis = np.float32([0.8, 0.2, 0.05]) - x[0]
+        axis /= np.linalg.norm(axis)
+        moved = lit & (np.abs(ends[1] - scene.oriented_position[idx]).max(axis=1) > 1e-4)
+        assert moved.sum() > 0.9 * lit.sum()
+        assert np.abs((ends[1][moved] - np.float32([0.8, 0.2, 0.05])) @ axis).max() < 1e-3   # on the disk
+    finally:
+        tracer.close()
