@@ -149,29 +149,42 @@ def horizon_factor(h, d2, r2):
     cosines); where both cones are above the horizon it is d^2 / (d^2 + r^2)."""
     h, d2, r2 = (np.asarray(a, np.float64) for a in (h, d2, r2))
     inv_r = 1 / np.sqrt(r2)
-    cos_a = h / np.sqrt(d2)
-    np.clip(cos_a, -1, 1, out=cos_a)
+    d = np.sqrt(d2)
+    cos_a = np.clip(h / d, -1, 1)
     sin_a = np.sqrt(1 - cos_a * cos_a)
     cot_a = cos_a / np.maximum(sin_a, 1e-300)
-    e = []
-    for x, sin2 in ((np.sqrt(d2) * inv_r, r2 / (d2 + r2)),                      # the disk
-                    (np.sqrt(np.maximum(d2 - r2, 0)) * inv_r, r2 / d2)):        # the sphere
-        # y = -x cot(alpha); s = sin(alpha) sqrt(1 - y^2)
-        y = -x * cot_a
-        above = y <= -1                                     # the cone wholly above the horizon
-        np.clip(y, -1, 1, out=y)
-        s = sin_a * np.sqrt(1 - y * y)
-        # (cos_a acos(y) - x s) sin^2 + atan(s / x)
-        part = np.arccos(y)
-        part *= cos_a
-        part -= x * s
-        part *= sin2
-        part += np.arctan2(s, x)
-        part[above] = (np.pi * sin2 * cos_a)[above]         # pi sin^2 cos_a
-        e.append(np.maximum(part, 0, out=part))
-    disk, sphere = e
+    sin2_d, sin2_s = r2 / (d2 + r2), r2 / d2
+    # the disk's cone: often wholly above (cot_a >= 1 / x_d) or below
+    disk = np.pi * sin2_d * np.maximum(cos_a, 0)            # pi sin^2 cos_a (0 below)
+    x_d = d * inv_r                                         # cot sigma of the disk = d / r
+    cut = np.flatnonzero(np.abs(x_d * cot_a) < 1)
+    if cut.size:
+        disk[cut] = _clipped_cone(cos_a[cut], sin_a[cut], cot_a[cut], x_d[cut], sin2_d[cut])
+    # the sphere's cone straddles (|h| < r)
+    sphere = _clipped_cone(cos_a, sin_a, cot_a, np.sqrt(np.maximum(d2 - r2, 0)) * inv_r, sin2_s)
     out = np.divide(disk, sphere, out=np.zeros_like(disk), where=sphere > 0)
     return np.clip(out, 0, 1, out=out)
+
+
+def _clipped_cone(cos_a, sin_a, cot_a, x, sin2):
+    """cone_irradiance of cones that straddle the horizon (|x cot_a| <= 1),
+    x = cot sigma: (cos_a acos(y) - x s) sin^2 + atan(s / x), y = -x cot_a,
+    s = sin_a sqrt(1 - y^2) (float64, >= 0)."""
+    y = x * cot_a
+    np.negative(y, out=y)
+    np.clip(y, -1, 1, out=y)
+    s = y * y
+    np.subtract(1, s, out=s)
+    np.sqrt(s, out=s)
+    s *= sin_a
+    part = np.arccos(y)
+    part *= cos_a
+    y = np.multiply(x, s, out=y)
+    part -= y
+    part *= sin2
+    np.divide(s, x, out=s)
+    part += np.arctan(s, out=s)
+    return np.maximum(part, 0, out=part)
 
 
 def apply_factors(g, wx, wy, wz, dist, cos_l, lights, light_idx, normal=None, light_normal=None,
