@@ -992,18 +992,35 @@ def _scene_bounds(scene):
     return c["bounds"]
 
 
+# Triangles per run of _tri_cell_ranges' float64 bounds (its temporaries:
+# ~100 B per triangle of a run, not of the scene).
+RANGE_BATCH_TRIANGLES = 1 << 18
+
+
 def _tri_cell_ranges(tri_vertices, lo, cell_size, res):
-    """Per triangle (T,3) int64: the first and last cell index along each
-    axis of its bounding box (kept per triangle array and geometry)."""
+    """Per triangle (T,3): the first and last cell index along each axis of
+    its bounding box (kept per triangle array and geometry), int16 when
+    every index fits (resolution < 2^15 on every axis), else int32: 12 B
+    per triangle (48 B as int64; 113 MiB at the night city's 2.46M
+    triangles, docs/PERFORMANCE.md), computed in runs of
+    RANGE_BATCH_TRIANGLES (the same values)."""
     c = _tri_cache(tri_vertices)
     key = ("ranges", tuple(np.asarray(lo, np.float64)), tuple(np.asarray(cell_size, np.float64)),
            tuple(np.asarray(res, np.int64)))
     if key not in c:
         v = np.asarray(tri_vertices)
-        vmin = np.minimum(np.minimum(v[:, 0], v[:, 1]), v[:, 2]).astype(np.float64)
-        vmax = np.maximum(np.maximum(v[:, 0], v[:, 1]), v[:, 2]).astype(np.float64)
-        c[key] = (np.clip(np.floor((vmin - lo) / cell_size).astype(np.int64), 0, res - 1),
-                  np.clip(np.floor((vmax - lo) / cell_size).astype(np.int64), 0, res - 1))
+        res = np.asarray(res, np.int64)
+        dtype = np.int16 if int(res.max()) < (1 << 15) else np.int32
+        i0 = np.empty((v.shape[0], 3), dtype)
+        i1 = np.empty((v.shape[0], 3), dtype)
+        for a in range(0, v.shape[0], RANGE_BATCH_TRIANGLES):   # (a loop per run of triangles)
+            t = v[a:a + RANGE_BATCH_TRIANGLES]
+            vmin = np.minimum(np.minimum(t[:, 0], t[:, 1]), t[:, 2]).astype(np.float64)
+            vmax = np.maximum(np.maximum(t[:, 0], t[:, 1]), t[:, 2]).astype(np.float64)
+            # i = clip(floor((v - lo) / cell_size), 0, res - 1)
+            i0[a:a + RANGE_BATCH_TRIANGLES] = np.clip(np.floor((vmin - lo) / cell_size), 0, res - 1)
+            i1[a:a + RANGE_BATCH_TRIANGLES] = np.clip(np.floor((vmax - lo) / cell_size), 0, res - 1)
+        c[key] = (i0, i1)
     return c[key]
 
 
@@ -1017,11 +1034,14 @@ def _triangles_touching(tri_vertices, lo, cell_size, res, cells) -> np.ndarray:
     # S[x, y, z] = wanted cells in [0, x) x [0, y) x [0, z) (flat id: x fastest)
     s = np.zeros((res[2] + 1, res[1] + 1, res[0] + 1), np.int64)
     s[1:, 1:, 1:] = want.reshape(res[2], res[1], res[0]).cumsum(0).cumsum(1).cumsum(2)
-    a, b = i0, i1 + 1
-    count = (s[b[:, 2], b[:, 1], b[:, 0]] - s[a[:, 2], b[:, 1], b[:, 0]] - s[b[:, 2], a[:, 1], b[:, 0]]
-             - s[b[:, 2], b[:, 1], a[:, 0]] + s[a[:, 2], a[:, 1], b[:, 0]] + s[a[:, 2], b[:, 1], a[:, 0]]
-             + s[b[:, 2], a[:, 1], a[:, 0]] - s[a[:, 2], a[:, 1], a[:, 0]])
-    return count > 0
+    out = np.empty(i0.shape[0], bool)
+    for r in range(0, i0.shape[0], RANGE_BATCH_TRIANGLES):   # (a loop per run: its lookups are temporaries)
+        a, b = i0[r:r + RANGE_BATCH_TRIANGLES], i1[r:r + RANGE_BATCH_TRIANGLES] + 1
+        count = (s[b[:, 2], b[:, 1], b[:, 0]] - s[a[:, 2], b[:, 1], b[:, 0]] - s[b[:, 2], a[:, 1], b[:, 0]]
+                 - s[b[:, 2], b[:, 1], a[:, 0]] + s[a[:, 2], a[:, 1], b[:, 0]] + s[a[:, 2], b[:, 1], a[:, 0]]
+                 + s[b[:, 2], a[:, 1], a[:, 0]] - s[a[:, 2], a[:, 1], a[:, 0]])
+        out[r:r + RANGE_BATCH_TRIANGLES] = count > 0
+    return out
 
 
 def _resolve_params(params: dict) -> dict:

@@ -60,6 +60,12 @@ def mix(x: np.ndarray) -> np.ndarray:
     return x
 
 
+# Items (triangles) per run of triangle_hashes and cell_sums: their
+# per-item temporaries (words as uint64, corner indices) are a run's, not
+# the scene's (the night city's 2.46M triangles: ~200 MiB in one run).
+RUN_ITEMS = 1 << 18
+
+
 def hash_rows(words: np.ndarray) -> np.ndarray:
     """(R, 2) uint64: the two lanes' hashes of rows of 32-bit words (R, W)
     (a loop over the W columns, not the rows)."""
@@ -75,7 +81,12 @@ def triangle_hashes(tri_vertices: np.ndarray, occluder: np.ndarray) -> np.ndarra
     patterns and whether it blocks the grid's rays (occluder (T,) bool,
     visgrid.grid_occluders)."""
     v = np.ascontiguousarray(tri_vertices, np.float32).reshape(-1, 9).view(np.uint32)
-    return hash_rows(np.c_[v, np.asarray(occluder, np.uint32)])
+    occluder = np.asarray(occluder)
+    out = np.empty((v.shape[0], 2), np.uint64)
+    for a in range(0, v.shape[0], RUN_ITEMS):   # (a loop per run: its words, 80 B per triangle, are temporaries)
+        b = a + RUN_ITEMS
+        out[a:b] = hash_rows(np.c_[v[a:b], occluder[a:b].astype(np.uint32)])
+    return out
 
 
 def cell_sums(values: np.ndarray, i0: np.ndarray, i1: np.ndarray, res) -> np.ndarray:
@@ -84,14 +95,17 @@ def cell_sums(values: np.ndarray, i0: np.ndarray, i1: np.ndarray, res) -> np.nda
     difference array (8 signed corners per item) then running sums."""
     nx, ny, nz = (int(r) for r in res)
     d = np.zeros(((nz + 1) * (ny + 1) * (nx + 1), 2), np.uint64)
-    a, b = np.asarray(i0, np.int64), np.asarray(i1, np.int64) + 1
-    neg = (np.uint64(0) - values.astype(np.uint64))     # (two's complement: -h mod 2^64)
-    for cx in (0, 1):
-        for cy in (0, 1):
-            for cz in (0, 1):                           # (the 8 corners of each box)
-                x, y, z = (b if cx else a)[:, 0], (b if cy else a)[:, 1], (b if cz else a)[:, 2]
-                flat = (z * (ny + 1) + y) * (nx + 1) + x
-                np.add.at(d, flat, neg if (cx + cy + cz) % 2 else values)
+    for r in range(0, len(values), RUN_ITEMS):   # (a loop per run of items; sums mod 2^64: any order)
+        run = slice(r, r + RUN_ITEMS)
+        a, b = np.asarray(i0[run], np.int64), np.asarray(i1[run], np.int64) + 1
+        pos = values[run].astype(np.uint64)
+        neg = (np.uint64(0) - pos)                      # (two's complement: -h mod 2^64)
+        for cx in (0, 1):
+            for cy in (0, 1):
+                for cz in (0, 1):                       # (the 8 corners of each box)
+                    x, y, z = (b if cx else a)[:, 0], (b if cy else a)[:, 1], (b if cz else a)[:, 2]
+                    flat = (z * (ny + 1) + y) * (nx + 1) + x
+                    np.add.at(d, flat, neg if (cx + cy + cz) % 2 else pos)
     d = d.reshape(nz + 1, ny + 1, nx + 1, 2)
     return d.cumsum(0, dtype=np.uint64).cumsum(1, dtype=np.uint64).cumsum(2, dtype=np.uint64)[:nz, :ny, :nx]
 
