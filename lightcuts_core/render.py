@@ -36,6 +36,12 @@ from . import workers as _workers
 # would exceed CLAMP_PROBE_PAIRS (point, VPL) pairs, at least 32.
 CLAMP_PROBE_POINTS = 256
 CLAMP_PROBE_PAIRS = 1 << 23
+# Pairs evaluated at once by the probe (clamped_energy_fraction's
+# block_pairs): its float64 temporaries are ~110 B per pair, 114 MiB in
+# blocks of 2^20 (the conference at 160x120, 36,537 lights), ~29 MiB in
+# blocks of 2^18; the same pairs and shadow rays (the sums' last bits only
+# differ: per block, in float64).
+CLAMP_PROBE_BLOCK_PAIRS = 1 << 18
 # Camera samples traced per batch of whole tiles (Renderer._camera_paths):
 # the rays, hits, material evaluations and wavefront of a batch are its
 # temporaries, so their memory is bounded by the batch, not by the image
@@ -665,15 +671,16 @@ class Renderer:
         shadow rays; far pairs sampled, instant_radiosity.FAR_VPLS): of the points ``rows`` (K,) of
         ``points`` (None: all of them)."""
         from .instant_radiosity import clamped_energy_fraction
-        n = points.position.shape[0] if rows is None else len(rows)
+        n = len(points) if rows is None else len(rows)
         k = min(n, CLAMP_PROBE_POINTS, max(32, CLAMP_PROBE_PAIRS // max(len(setup.vpls), 1)))
         # evenly spaced in tile order: spread over the whole image
         probe = np.unique(np.linspace(0, n - 1, k).round().astype(np.int64))
         if rows is not None:   # (the probe's points only: no copy of the rows)
             probe = rows[probe]
-        return clamped_energy_fraction(points.position[probe], points.geo_normal[probe],
-                                       points.diffuse[probe], setup.vpls, self.tracer,
-                                       setup.scene.vpl_clamp, offset=self.offset_scale)
+        at = points.take(probe)
+        return clamped_energy_fraction(at.position, at.geo_normal, at.diffuse, setup.vpls, self.tracer,
+                                       setup.scene.vpl_clamp, offset=self.offset_scale,
+                                       block_pairs=CLAMP_PROBE_BLOCK_PAIRS)
 
     def close(self):
         self.tracer.close()

@@ -6,6 +6,7 @@ phase's peak, by site (file:line), so that the image-sized ones show.
     .venv/bin/python -m tools.bench.frame_memory [--scene conference|PATH.npz] [--size 640x480]
         [--indirect] [--error-floor 0.03] [--threads 2] [--in-threads] [--min-mib 1] [--cache-dir DIR]
         [--max-cut M] [--camera-batch SAMPLES] [--camera-only SAMPLES,SAMPLES --repeat 2]
+        [--clamp-block PAIRS]
 
 --scene conference: the LBL conference room (tools/bench/objscene.py, 4,000
 lights); a .npz path: a saved scene (e.g. /tmp/lc-city/city.npz made by
@@ -130,11 +131,15 @@ def main(argv=None):
                     help="only the camera rays (Renderer._camera_paths) at each batch size, alternated "
                          "--repeat times: CPU seconds and own peak")
     ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--clamp-block", type=int, default=None,
+                    help="render.CLAMP_PROBE_BLOCK_PAIRS, the clamp probe's pairs at once (default: as is)")
     args = ap.parse_args(argv)
 
     from lightcuts_core import memory, render as render_module, workers
     if args.camera_batch:
         render_module.CAMERA_BATCH_SAMPLES = args.camera_batch
+    if args.clamp_block:
+        render_module.CLAMP_PROBE_BLOCK_PAIRS = args.clamp_block
     from lightcuts_core.render import Renderer, RenderSettings
     scene = load(args)
     extra = {} if args.max_cut is None else dict(max_cut=args.max_cut)
