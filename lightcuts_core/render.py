@@ -51,6 +51,12 @@ CLAMP_PROBE_BLOCK_PAIRS = 1 << 18
 # frame's points and their merge), CPU 0.55-0.81 s either way
 # (python -m tools.bench.frame_memory --camera-only 16384,32768,65536,262144).
 CAMERA_BATCH_SAMPLES = 1 << 16
+# A frame of more than one camera batch spools its shading points to a
+# temporary folder batch by batch (point_spool.py) and reads back a tile's
+# (and the pre-passes' samples) when asked: the parent holds ~10 B per
+# shading point (sample index, flags), not ~150 (False: held in memory,
+# as before; the same image either way).
+SPOOL_POINTS = True
 
 
 @dataclasses.dataclass
@@ -382,19 +388,52 @@ def _add_aovs(images, scene: Scene, settings: RenderSettings, part, xs: np.ndarr
             out[ys, xs] = image[ys, xs]
 
 
+# The camera paths' per-sample arrays that a spooled frame writes with its
+# points (read per tile, _Frame.add_tile); None ones are not written.
+_SAMPLE_ARRAYS = ("emission", "background", "alpha", "holdout", "catcher_weight", "catcher_background")
+
+
+def _spool_part(spool, part) -> None:
+    """Write one batch's points and per-sample arrays to ``spool``
+    (point_spool.PointSpool) and drop them from ``part`` (raises OSError)."""
+    spool.append(part.points)
+    spool.append_samples({n: getattr(part, n) for n in _SAMPLE_ARRAYS if getattr(part, n) is not None})
+    part.points = None
+    for n in _SAMPLE_ARRAYS:
+        setattr(part, n, None)
+
+
+def _unspool(spool, parts: list) -> None:
+    """The batches ``parts`` written to ``spool`` (all but a last one whose
+    write failed) read back into memory; the spool deleted."""
+    for k, p in enumerate(parts):
+        p.points = spool.rows(spool.starts[k], spool.starts[k + 1])
+        for n in spool.sample_names[k]:
+            setattr(p, n, spool.samples(n, spool.sample_starts[k], spool.sample_starts[k + 1]))
+    spool.close()
+
+
+def _close_points(points) -> None:
+    """Delete a spooled frame's files (point_spool.py); nothing for points in memory."""
+    if hasattr(points, "close"):
+        points.close()
+
+
 def _points_bytes(points) -> int:
     """The bytes of a ShadingPoints' arrays (its fields; None ones 0)."""
     return sum(int(getattr(v, "nbytes", 0)) for v in vars(points).values() if isinstance(v, np.ndarray))
 
 
-def _merge_paths(parts: list, starts: list, keep_camera_points: bool = True):
+def _merge_paths(parts: list, starts: list, keep_camera_points: bool = True, spool=None):
     """One specular.CameraPaths of batches of consecutive samples (parts[k]
     starting at sample starts[k]): sample indices shifted, arrays
     concatenated in order (still sorted by sample). The parts are emptied
     field by field as they are merged (the merge's peak is the parts plus
-    one merged field, not twice the paths)."""
+    one merged field, not twice the paths). spool: the parts' points
+    written to a point_spool.PointSpool (their ``points`` None): the
+    paths' points are read from it (SpooledFramePoints)."""
     from .specular import CameraPaths, _concat_points
-    if len(parts) == 1 and starts[0] == 0:
+    if len(parts) == 1 and starts[0] == 0 and spool is None:
         return parts[0]
 
     def merged(name, join=np.concatenate, shift=False):
@@ -407,20 +446,30 @@ def _merge_paths(parts: list, starts: list, keep_camera_points: bool = True):
             setattr(p, name, None)
         return out
 
-    fields = dict(points=merged("points", _concat_points))
-    if keep_camera_points:
+    per_sample = ()
+    if spool is not None:   # (the points and per-sample arrays read from the spool)
+        from .point_spool import SpooledFramePoints, SpooledSamples
+        fields = dict(points=SpooledFramePoints(spool))
+        per_sample = spool.sample_names[0] if spool.sample_names else ()
+        fields.update({name: SpooledSamples(spool, name) for name in per_sample})
+    else:
+        fields = dict(points=merged("points", _concat_points))
+    if keep_camera_points:   # (and the camera hits' samples and triangles: the data passes')
         fields["camera_points"] = merged("camera_points", _concat_points)
-    for name in ("emission", "background", "alpha", "camera_tri", "primary"):
-        fields[name] = merged(name)
-    for name in ("sample", "camera_hit"):
-        fields[name] = merged(name, shift=True)
-    if parts[0].holdout is not None:
+        fields["camera_tri"] = merged("camera_tri")
+        fields["camera_hit"] = merged("camera_hit", shift=True)
+    for name in ("emission", "background", "alpha", "primary"):
+        if name not in per_sample:
+            fields[name] = merged(name)
+    fields["sample"] = merged("sample", shift=True)
+    if parts[0].holdout is not None and "holdout" not in per_sample:
         fields["holdout"] = merged("holdout")
     if parts[0].compensation is not None:   # (the clamp's compensation: clamp_compensation.py)
         fields["compensation"] = merged("compensation")
     if parts[0].catcher is not None:   # (shadow catchers: shadow_catcher.py)
         for name in ("catcher", "catcher_weight", "catcher_background"):
-            fields[name] = merged(name)
+            if name not in per_sample:
+                fields[name] = merged(name)
     return CameraPaths(rays=int(sum(p.rays for p in parts)), **fields)
 
 
@@ -620,7 +669,7 @@ class Renderer:
                                max(settings.error, PREPASS_ERROR), min(settings.max_cut, PREPASS_MAX_CUT),
                                self.offset_scale).radiance
 
-        floor, white = frame_floor(points.position.shape[0], shade, settings.error_floor)
+        floor, white = frame_floor(len(points), shade, settings.error_floor)
         return dataclasses.replace(settings, error_floor_luminance=floor), white
 
     def frame_visibility(self, setup: LightSetup, points, xy, settings: "RenderSettings", cancel=None):
@@ -779,13 +828,18 @@ class Renderer:
         return RenderResult(zeros(3), zeros(), zeros(), zeros(), zeros(), stats, cancelled=True,
                             block_size=zeros(), emission=zeros(3))
 
-    def _camera_paths(self, scene: Scene, settings: RenderSettings, pixels, aovs=None) -> tuple:
+    def _camera_paths(self, scene: Scene, settings: RenderSettings, pixels, aovs=None,
+                      warnings: list | None = None) -> tuple:
         """(xs, ys, tile_id (Q,) of the pixels in tile order, so that a tile
         is a contiguous run; weights (Q*spp,) their samples' filter weights;
         paths: specular.CameraPaths of every sample, its shading points
         sorted by sample). pixels: (Q,2) or None (every pixel). aovs: an
         aovs.AOVImages to fill with settings.aovs, batch by batch (the
-        per-sample values of a batch are its temporaries), or None."""
+        per-sample values of a batch are its temporaries), or None.
+        More than one batch (SPOOL_POINTS): the points are spooled batch
+        by batch (point_spool.py; paths.points a SpooledFramePoints); a
+        spool that cannot be written keeps them in memory, with a note in
+        ``warnings``."""
         w, h, ts = scene.width, scene.height, settings.tile_size
         if pixels is None:
             ys, xs = np.divmod(np.arange(w * h, dtype=np.int64), w)
@@ -803,6 +857,14 @@ class Renderer:
         batches = _tile_batches(tile_id, max(CAMERA_BATCH_SAMPLES // max(spp, 1), 1))
         limits = settings.path_limits()
         secondary = held = 0   # (the secondary points of the batches so far, and their kept bytes)
+        spool = None
+        if SPOOL_POINTS and len(batches) > 1:
+            from .point_spool import PointSpool
+            try:
+                spool = PointSpool()
+            except OSError as exc:
+                if warnings is not None:
+                    warnings.append(f"The frame's shading points are held in memory: no temporary folder ({exc})")
         for b, (q0, q1) in enumerate(batches):
             px = (xs[q0:q1, None] + offsets[q0:q1, :, 0]).reshape(-1)
             py = (ys[q0:q1, None] + offsets[q0:q1, :, 1]).reshape(-1)
@@ -824,18 +886,29 @@ class Renderer:
                                   settings.seed)
             if aovs is not None:   # (the unweighted camera hits serve the data passes only)
                 _add_aovs(aovs, scene, settings, part, xs[q0:q1], ys[q0:q1], spp, weights[q0 * spp:q1 * spp])
-            part.camera_points = None
+            # (the camera hits' own records serve the data passes only)
+            part.camera_points = part.camera_hit = part.camera_tri = None
+            if int(limits.glossy_samples) > 0:
+                secondary += int(np.count_nonzero(~part.primary))
+                held += _points_bytes(part.points)
+            if spool is not None:
+                try:
+                    _spool_part(spool, part)
+                except OSError as exc:   # (the batches spooled so far read back: the frame in memory)
+                    _unspool(spool, parts)
+                    spool = None
+                    if warnings is not None:
+                        warnings.append(f"The frame's shading points are held in memory: the temporary "
+                                        f"folder could not be written ({exc})")
             parts.append(part)
             starts.append(q0 * spp)
             del origin, direction, px, py
             if int(limits.glossy_samples) > 0 and b + 1 < len(batches):
                 # the frame keeps every secondary point: refuse before the
                 # points still to come would exhaust memory (memory.py)
-                secondary += int(np.count_nonzero(~part.primary))
-                held += _points_bytes(part.points)
                 _memory.check_secondary_points(secondary, q1 * spp, xs.size * spp, held,
                                                int(limits.glossy_samples), w, h)
-        paths = _merge_paths(parts, starts, keep_camera_points=False)
+        paths = _merge_paths(parts, starts, keep_camera_points=False, spool=spool)
         return xs, ys, tile_id, weights, paths
 
     def render(self, settings: RenderSettings | None = None,
@@ -880,8 +953,9 @@ class Renderer:
         if settings.aovs:  # data passes of the camera rays' first hits (aovs.py), batch by batch
             from .aovs import AOVImages
             aov_images = AOVImages()
+        notes = list(notes)
         with timer("camera_rays"):
-            xs, ys, tile_id, weights, paths = self._camera_paths(scene, settings, pixels, aov_images)
+            xs, ys, tile_id, weights, paths = self._camera_paths(scene, settings, pixels, aov_images, notes)
             points, point_sample = paths.points, paths.sample
         # The camera hits (None: every point is one); the pre-passes read
         # the frame's points through them without a copy of the points.
@@ -891,7 +965,7 @@ class Renderer:
                 # (the camera's own points: not the compensation's weighted ones)
                 setup.clamped_energy = self._clamped_energy(setup, points, prim)
 
-        frame = _Frame(scene, forest.n_light_groups, paths, xs, ys, tile_id, spp, weights, list(notes))
+        frame = _Frame(scene, forest.n_light_groups, paths, xs, ys, tile_id, spp, weights, notes)
         result = frame.result
         if grid_warning:
             result.warnings.append(grid_warning)
@@ -926,7 +1000,10 @@ class Renderer:
                         pilot_shading = pilot_shading.restricted(
                             ~np.isin(point_sample[pilot_shading.index], secondary))
             except Cancelled:
+                _close_points(points)
                 return self._cancelled_result(t_start)
+        if hasattr(points, "drop_columns"):   # (spooled: the pre-passes' positions and normals, no longer needed)
+            points.drop_columns()
 
         # What every tile is refined with, the strategy chosen once here
         # (refiners.py): the same set-up in threads and in worker processes.
@@ -989,6 +1066,7 @@ class Renderer:
                 free = shade_free(points.take(caught), pixels_of[caught], tile_setup, self.tracer,
                                   LightSets.of(scene).catcher_mask, self.threads, cancel)
                 frame.add_catcher_free(caught, free)
+        _close_points(points)
         time_total = time.perf_counter() - t_start + self.times.total()
         result.cancelled = cancelled
         result.warnings.extend(getattr(visibility, "warnings", ()))  # (its cache: damaged, not saved)

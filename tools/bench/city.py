@@ -157,9 +157,11 @@ def export_step(blend, npz):
         width=int(scene.width), height=int(scene.height), warnings=len(result.warnings))))
 
 
-def render_step(npz, mode, scale, error, max_cut, threads):
+def render_step(npz, mode, scale, error, max_cut, threads, save=None):
     """Render `npz` at `scale` in worker processes (mode "copies" or
-    "shared") and print its figures as one JSON line."""
+    "shared") and print its figures as one JSON line. save: a .npz path to
+    write the images to (radiance, cut size, shadow rays, error bound),
+    for comparing two versions' images, or None."""
     t0 = time.perf_counter()
     import dataclasses
     from lightcuts_core import workers
@@ -182,6 +184,12 @@ def render_step(npz, mode, scale, error, max_cut, threads):
         t2 = time.perf_counter()
         result = renderer.render(settings)
         t_render = time.perf_counter() - t2
+    if save:
+        import numpy as np
+        tmp = save + ".tmp.npz"
+        np.savez(tmp, radiance=result.radiance, cut_size=result.cut_size, shadow_rays=result.shadow_rays,
+                 error_bound=result.error_bound, alpha=result.alpha)
+        os.replace(tmp, save)
     setup = renderer.light_setup(settings)
     probe = workers.shared_pool(threads).probe(
         workers.WorkerSetup(setup.scene, setup.forest, None, None, renderer.offset_scale))
@@ -281,6 +289,7 @@ def main(argv=None):
     parser.add_argument("--buffers-step", type=int, help=argparse.SUPPRESS)
     parser.add_argument("--export", nargs=2, metavar=("BLEND", "NPZ"), help=argparse.SUPPRESS)
     parser.add_argument("--render", nargs=2, metavar=("NPZ", "MODE"), help=argparse.SUPPRESS)
+    parser.add_argument("--save", default=None, help="with --render: write the images to this .npz")
     args = parser.parse_args(argv)
     if args.export:
         return export_step(*args.export)
@@ -297,7 +306,8 @@ def main(argv=None):
                   f"({extra / b['samples']:.0f} B per sample); render {b['render_s']:.1f} s")
         return
     if args.render:
-        return render_step(args.render[0], args.render[1], args.scale, args.error, args.max_cut, args.threads)
+        return render_step(args.render[0], args.render[1], args.scale, args.error, args.max_cut, args.threads,
+                           args.save)
 
     os.makedirs(args.workdir, exist_ok=True)
     blend = os.path.join(args.workdir, "city.blend")
