@@ -294,7 +294,7 @@ def cut_rows(lights, tracer) -> np.ndarray | None:
     the disk at every distance (soft_falloff_rays). Cached per scene arrays
     and tracer."""
     ft = factor_table(lights)
-    if tracer is None or ft is None or ft.soft_r is None:
+    if tracer is None or ft is None or ft.soft_r is None or _field(lights, "sphere_center") is None:
         return None
     first = _field(lights, "sphere_first")
     arrays = tuple(_field(lights, n) for n in ("sphere_first", "sphere_count", "sphere_radius", "sphere_disk",
