@@ -17,12 +17,23 @@ import os
 import numpy as np
 
 
-def cycles_settings(scene, samples: int, seed: int = 1, threads: int = 2, diffuse_bounces: int = 0):
+def cycles_settings(scene, samples: int, seed: int = 1, threads: int = 2, diffuse_bounces: int = 0,
+                    transparent_bounces: int = 0):
     """Cycles on ``scene`` with ``diffuse_bounces`` diffuse bounces after the
     camera hit (0: direct light only; max_bounces the same; glossy,
-    transmission, volume and transparent bounces 0), Standard view transform,
-    32-bit EXR output. With bounces: caustics on and no glossy filter (they
-    act on glossy paths only, and there are none with 0 glossy bounces)."""
+    transmission and volume bounces 0; ``transparent_bounces`` transparent
+    ones, default 0), Standard view transform, 32-bit EXR output. With
+    bounces: caustics on and no glossy filter (they act on glossy paths only,
+    and there are none with 0 glossy bounces).
+
+    Transparent bounces also count the lights a bounce ray passes: Cycles
+    5.0 (kernel/integrator/shade_light.h) counts every light a path's ray
+    hits as a transparent bounce and ends the path past the limit, so at 0
+    each light's shape absorbs the diffuse bounces that reach it (a room lit
+    by area lights under its ceiling loses the light they would pass through
+    to the fixtures behind them, about 16% of the second bounce on the
+    conference room); Blender's default 8 lets them through, as the
+    Lightcuts engine's particles and VPLs always pass."""
     scene.render.engine = "CYCLES"
     c = scene.cycles
     c.device = "CPU"
@@ -36,7 +47,7 @@ def cycles_settings(scene, samples: int, seed: int = 1, threads: int = 2, diffus
     c.glossy_bounces = 0
     c.transmission_bounces = 0
     c.volume_bounces = 0
-    c.transparent_max_bounces = 0
+    c.transparent_max_bounces = int(transparent_bounces)
     c.pixel_filter_type = "GAUSSIAN"
     c.filter_width = 0.01
     c.sample_clamp_direct = 0.0

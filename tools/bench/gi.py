@@ -2,7 +2,7 @@
 
     .venv/bin/python -m tools.bench.gi [--scale 50] [--samples 16,64,256]
         [--ref-samples 1024] [--diffuse] [--visibility-grid] [--cache DIR] [--blend FILE] [--save DIR]
-        [--vpl-clamp M] [--compensation K] [--seeds 0,1] [--caustics on|off]
+        [--vpl-clamp M] [--compensation K] [--seeds 0,1] [--caustics on|off] [--transparent file|N]
 
 On blend_scenes/conference.blend (24 area lights, Lightcuts light budget
 4,000; 640 x 480 at --scale 100), all in one run:
@@ -14,14 +14,16 @@ On blend_scenes/conference.blend (24 area lights, Lightcuts light budget
    VPLs, the share of the VPLs' light the clamp removes (before its
    compensation);
 2. a converged Cycles render with bounces (diffuse 4 = max bounces, glossy
-   and transmission 0, no clamping, pixel-centre Gaussian 0.01 px filter as
+   and transmission 0, transparent bounces the file's as the engine reads them
+   (Blender's default 8; unless --transparent N: at 0 Cycles' lights absorb
+   the bounces that reach them), no clamping, pixel-centre Gaussian 0.01 px filter as
    the Lightcuts engine's 1 sample per pixel, no denoising or adaptive
    sampling, CPU; Reflective and Refractive Caustics on, Cycles' default,
    unless --caustics off, the setting the engine renders as:
    addon/export/light_paths.py): two seeds of --ref-samples/2 each, averaged; cached in
    --cache (default: a directory in the system's temp dir, not in the
    repository) and reused while the .blend, the scale,
-   the samples, the bounces and the caustics stay the same;
+   the samples, the bounces, the caustics and the transparent bounces stay the same;
 3. Cycles with the same settings over a sweep of sample counts (another
    seed), each timed, and the relative RMSE of every image against the
    converged render: sqrt(mean (Y - Y_ref)^2) / mean(Y_ref) on luminance
@@ -152,7 +154,8 @@ def open_scene(blend, scale, diffuse=False):
 
 def render_cycles(args, samples, seed, tmp):
     scene = open_scene(args.blend, args.scale, args.diffuse)
-    cycles_settings(scene, samples, seed, args.threads, diffuse_bounces=args.bounces)
+    cycles_settings(scene, samples, seed, args.threads, diffuse_bounces=args.bounces,
+                    transparent_bounces=transparent_bounces(args, scene))
     if args.caustics == "off":       # as the engine renders (addon/export/light_paths.py)
         scene.cycles.caustics_reflective = False
         scene.cycles.caustics_refractive = False
@@ -161,6 +164,17 @@ def render_cycles(args, samples, seed, tmp):
     bpy.ops.render.render(write_still=True)
     elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
     return read_rgb(scene.render.filepath), elapsed, cpu
+
+
+def transparent_bounces(args, scene):
+    """Cycles' Light Paths > Transparent for the comparison: the file's (as
+    the engine reads it, addon/engine.make_settings) unless --transparent N.
+    Every light a bounce ray meets counts as a transparent bounce in Cycles
+    (cycles_reference.cycles_settings), so at 0 the area lights absorb the
+    bounces that reach them; the engine's VPLs pass through lights."""
+    if args.transparent != "file":
+        return int(args.transparent)
+    return int(scene.cycles.transparent_max_bounces)
 
 
 def render_lightcuts(args, use_indirect, tmp, seed=None):
@@ -205,9 +219,11 @@ def timed_engine_render(scene):
 def converged_reference(args, tmp):
     """(image, noise estimate, seconds, cached) of the two-seed converged Cycles render."""
     st = os.stat(args.blend)
+    transparent = transparent_bounces(args, open_scene(args.blend, args.scale, args.diffuse))
     key = json.dumps([os.path.abspath(args.blend), st.st_size, int(st.st_mtime), args.scale,
                       args.ref_samples, args.bounces, bpy.app.version_string, bool(args.diffuse)]
-                     + (["caustics off"] if args.caustics == "off" else []))   # (old keys kept for "on")
+                     + (["caustics off"] if args.caustics == "off" else [])   # (old keys kept for "on")
+                     + ([f"transparent {transparent}"] if transparent else []))   # (and for 0)
     digest = hashlib.sha1(key.encode()).hexdigest()[:12]
     os.makedirs(args.cache, exist_ok=True)
     path = os.path.join(args.cache, f"cycles_ref_{digest}.exr")
@@ -251,6 +267,9 @@ def main(argv=None):
     parser.add_argument("--caustics", choices=("on", "off"), default="on",
                         help="Cycles' Reflective and Refractive Caustics (default on, Cycles' default; the engine "
                              "renders as off)")
+    parser.add_argument("--transparent", default="file",
+                        help="Cycles' Transparent bounces: 'file' (default: the .blend's, as the engine reads it) "
+                             "or a number; at 0 Cycles' lights absorb the diffuse bounces that reach them")
     parser.add_argument("--save", default=None, help="directory to keep every image in (EXR)")
     parser.add_argument("--seeds", default=None,
                         help="Lightcuts GI at each of these seeds (e.g. 0,1): its error split into noise and "
@@ -267,7 +286,7 @@ def main(argv=None):
           f"{args.bounces} diffuse bounces, Lightcuts {'with' if args.visibility_grid else 'without'} "
           f"the visibility grid, materials "
           f"{'made purely diffuse (--diffuse)' if args.diffuse else 'as in the file'}, Cycles' caustics "
-          f"{args.caustics}. {CREDIT}.", flush=True)
+          f"{args.caustics}, transparent bounces {args.transparent}. {CREDIT}.", flush=True)
     with tempfile.TemporaryDirectory() as scratch:
         tmp = args.save or scratch
         if args.save:
