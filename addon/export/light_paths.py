@@ -91,6 +91,42 @@ def filter_glossy_warnings(scene, lc_scene, glossy_samples: int) -> list[str]:
             f"({_named(glass)}) seen in rough glossy reflections stay sharp, where Cycles blurs them"]
 
 
+def transparent_bounce_warnings(scene, indirect: bool) -> list[str]:
+    """The warning of Light Paths > Transparent 0 with Indirect Light on, or none.
+
+    Cycles 5.0 (kernel/integrator/shade_light.h) counts every light a
+    path's ray hits as a transparent bounce (a workaround kept against
+    rays stuck on a light) and ends the path past Light Paths >
+    Transparent: at 0 the shape of every light a bounce ray can hit (area
+    lights, point and spot lights of a radius > 0, their Ray Visibility >
+    Diffuse on) absorbs the diffuse bounces that reach it, so no light
+    comes through it from the surfaces behind (a fixture's housing lit by
+    the floor). Shadow rays pass lights. The engine's VPLs and their
+    particles pass every light (lightcuts_core/instant_radiosity.py), as
+    Cycles at 1 or more (the limit counts all the lights of one path
+    together with its transparent surfaces; a path crossing more lights
+    than that is not modelled either). Measured on the conference room
+    (tools/bench/gi.py --transparent 0 / 8, docs/PERFORMANCE.md): at 0
+    Cycles' second diffuse bounce is 16% darker."""
+    if not indirect:
+        return []
+    cycles = getattr(scene, "cycles", None)
+    if cycles is None or int(getattr(cycles, "transparent_max_bounces", 8)) > 0:
+        return []
+    shaped = []
+    for ob in scene.objects:
+        if ob.type != "LIGHT" or ob.hide_render or not getattr(ob, "visible_diffuse", True):
+            continue
+        light = ob.data
+        if light.type == "AREA" or (light.type in {"POINT", "SPOT"} and float(light.shadow_soft_size) > 0):
+            shaped.append(ob.name)
+    if not shaped:
+        return []
+    return [f"Light Paths > Transparent 0 is not honoured for lights: Cycles then stops the diffuse bounces "
+            f"that hit a light's shape ({_named(sorted(shaped))}), the indirect light passes through them "
+            f"as in Cycles with 1 or more"]
+
+
 def caustics_warnings(scene, lc_scene, indirect: bool) -> list[str]:
     """Warnings for Light Paths > Caustics of the Blender ``scene``
     (scene.cycles; Cycles' defaults without it) given the exported

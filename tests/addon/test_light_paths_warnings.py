@@ -100,3 +100,35 @@ def test_filter_glossy_honoured_without_glass_or_rough_lobes(empty_scene):
     glass = _bsdf_material("Pane", "glass")
     bpy.data.objects["Box"].data.materials[0] = glass
     assert _filter(_warnings(scene)) == []          # (no rough lobe: no glossy ray reaches the glass)
+
+
+def _transparent(warnings):
+    return [w for w in warnings if "Transparent" in w]
+
+
+def test_transparent_zero_named_for_lights_bounces_can_hit(empty_scene):
+    """Cycles counts a light hit by a bounce ray as a transparent bounce
+    (kernel/integrator/shade_light.h): at Transparent 0 the light's shape
+    stops the diffuse bounce, which the engine's VPLs pass; an area light
+    and a point light of a radius are named, a point of radius 0 is not."""
+    scene = _scene(empty_scene, "diffuse")
+    scene.lightcuts.use_indirect = True
+    scene.cycles.transparent_max_bounces = 0
+    assert _transparent(_warnings(scene)) == []          # only the point light of radius 0
+    area = bpy.data.objects.new("Panel", bpy.data.lights.new("Panel", 'AREA'))
+    area.data.energy = 100.0
+    area.location = (0.0, 0.0, 3.0)
+    scene.collection.objects.link(area)
+    found = _transparent(_warnings(scene))
+    assert len(found) == 1 and "'Panel'" in found[0] and "Transparent 0" in found[0], found
+    scene.cycles.transparent_max_bounces = 8             # Blender's default: lights are passed
+    assert _transparent(_warnings(scene)) == []
+    scene.cycles.transparent_max_bounces = 0
+    scene.lightcuts.use_indirect = False                 # no diffuse bounce
+    assert _transparent(_warnings(scene)) == []
+    scene.lightcuts.use_indirect = True
+    area.visible_diffuse = False                         # diffuse rays do not hit it
+    assert _transparent(_warnings(scene)) == []
+    bpy.data.objects["Light"].data.shadow_soft_size = 0.1
+    found = _transparent(_warnings(scene))
+    assert len(found) == 1 and "'Light'" in found[0], found
