@@ -176,13 +176,19 @@ class Bundle:
     ggx_e: np.ndarray
     eta_w: np.ndarray
     eta_sum: np.ndarray
+    # rough dielectric refraction (dielectric.py): its weight (P,3) (the
+    # colour times the glass's multiscatter weight W), its roughness
+    # weighted by the weight's luminance (P,) and that luminance (P,)
+    rough_transmission: np.ndarray
+    trough_sum: np.ndarray
+    trough_w: np.ndarray
 
     @staticmethod
     def zeros(n: int) -> "Bundle":
         z3 = lambda: np.zeros((n, 3), np.float32)  # noqa: E731
         z1 = lambda: np.zeros(n, np.float32)  # noqa: E731
         return Bundle(z3(), z3(), z3(), z3(), z3(), z3(), z1(), z1(), z1(), z1(), z3(), z3(), z3(), z3(), z3(),
-                      z1(), z1())
+                      z1(), z1(), z3(), z1(), z1())
 
     def scaled(self, w: np.ndarray) -> "Bundle":
         w = np.asarray(w, np.float32)
@@ -221,6 +227,49 @@ class Bundle:
         self.diffuse = self.diffuse + colour
         self.normal_sum = self.normal_sum + np.maximum(colour @ LUMINANCE, 0)[:, None] * normal
 
+    def add_rough_dielectric(self, ctx, refraction, reflection, ior, roughness, normal, multiscatter=True,
+                             fss=None) -> None:
+        """A rough dielectric interface (dielectric.py) of refraction and
+        reflection colours (P,3), index ior (P,), roughness (P,): points
+        of roughness <= surface.MIRROR_ROUGHNESS are a smooth interface
+        (add_dielectric); the others a GGX reflection lobe of Fresnel
+        W reflection F_d(c, eta) (Lightcuts shades it) and a rough
+        refraction of weight W refraction (specular.py samples it), W the
+        glass's multiscatter weight at the view (dielectric.glass_weight;
+        fss (P,3) its colour, default the refraction colour; 1 without
+        multiscatter), eta = ior through the front face, 1 / ior through
+        the back (the hit's geometric normal against the view)."""
+        from . import dielectric
+        from .surface import MIRROR_ROUGHNESS
+        refraction = np.asarray(refraction, np.float32)
+        reflection = np.asarray(reflection, np.float32)
+        rough = np.clip(np.asarray(roughness, np.float64), 0, 1)
+        smooth = rough <= MIRROR_ROUGHNESS
+        if smooth.all():
+            self.add_dielectric(refraction, reflection, ior, normal)
+            return
+        s1 = smooth.astype(np.float32)
+        self.add_dielectric(refraction * s1[:, None], reflection * s1[:, None], ior, normal * s1[:, None])
+        r1 = 1.0 - s1
+        front = np.einsum("ij,ij->i", np.asarray(ctx.geo_normal, np.float32), ctx.incoming) >= 0
+        eta = np.where(front, ior, 1.0 / np.maximum(ior, 1e-6))
+        mu = np.clip(np.abs(np.einsum("ij,ij->i", normal, ctx.incoming)), 0, 1)
+        if multiscatter:
+            w = dielectric.glass_weight(rough, mu, eta, refraction if fss is None else fss)
+        else:
+            w = np.ones((rough.size, 3))
+        w = (w * r1[:, None]).astype(np.float32)
+        zero = np.zeros_like(refraction)
+        self.add_ggx(zero, zero, w * reflection, rough, eta, normal * r1[:, None])
+        t = w * refraction
+        self.rough_transmission = self.rough_transmission + t
+        lum = np.maximum(t @ LUMINANCE, 0)
+        self.trough_w = self.trough_w + lum
+        self.trough_sum = self.trough_sum + lum * rough
+        wi = np.maximum((t + w * reflection) @ LUMINANCE, 0)     # (the IOR: shared with smooth interfaces)
+        self.ior_w = self.ior_w + wi
+        self.ior_sum = self.ior_sum + wi * ior
+
     def add_dielectric(self, refraction, reflection, ior, normal) -> None:
         self.transmission = self.transmission + refraction
         self.transmission_reflection = self.transmission_reflection + reflection
@@ -252,6 +301,10 @@ class Terms:
     transmission_reflection: np.ndarray
     ior: np.ndarray
     ggx: np.ndarray | None = None   # (P,14) shading.ShadingPoints.ggx (None: no GGX lobe)
+    # (P,3) rough dielectric refraction weight and (P,) its roughness
+    # (surface.SurfaceSample's; None: none)
+    rough_transmission: np.ndarray | None = None
+    transmission_roughness: np.ndarray | None = None
 
 
 def resolve(bundle: Bundle, shading_normal: np.ndarray) -> Terms:
@@ -284,6 +337,12 @@ def resolve(bundle: Bundle, shading_normal: np.ndarray) -> Terms:
         # multiscatter weight may exceed it)
         specular = np.where(is_ggx[:, None], (bundle.specular * cover).astype(np.float32), specular)
         exponent = np.where(is_ggx, 0, exponent).astype(np.float32)
+    rough_t = t_rough = None
+    if bundle.rough_transmission.max(initial=0) > 0:
+        # (the multiscatter weight may exceed 1: not clipped)
+        rough_t = np.clip(bundle.rough_transmission * cover, 0, None).astype(np.float32)
+        t_rough = np.where(bundle.trough_w > 0, bundle.trough_sum / np.maximum(bundle.trough_w, 1e-30),
+                           0).astype(np.float32)
     return Terms(
         diffuse=np.clip(bundle.diffuse * cover, 0, 1).astype(np.float32),
         specular=specular,
@@ -295,6 +354,8 @@ def resolve(bundle: Bundle, shading_normal: np.ndarray) -> Terms:
         transmission=np.clip(bundle.transmission * cover, 0, 1).astype(np.float32),
         transmission_reflection=np.clip(bundle.transmission_reflection * cover, 0, 1).astype(np.float32),
         ior=np.maximum(ior, 1.0).astype(np.float32),
+        rough_transmission=rough_t,
+        transmission_roughness=t_rough,
     )
 
 
@@ -946,8 +1007,9 @@ def _principled(ctx, args, p):
         w3 = wm[:, None] * (microfacet.multiscatter_weight(rough, mu, fss) if multi else np.ones((n, 3)))
         b.add_ggx(w3 * clamped, w3 * (1 - clamped), zero, rough, np.full(n, 1.5), normal, w3 * e82)
     w = alpha * (1 - metallic)
-    b.add_dielectric((w * trans)[:, None] * np.sqrt(clamped), np.repeat((w * trans)[:, None], 3, axis=1),
-                     ior, normal)
+    trans_tint = np.sqrt(clamped)          # (Cycles' transmission tint, its F_ss)
+    b.add_rough_dielectric(ctx, (w * trans)[:, None] * trans_tint, np.repeat((w * trans)[:, None], 3, axis=1),
+                           ior, rough, normal, multiscatter=multi, fss=trans_tint)
     w = w * (1 - trans)
     # Specular IOR Level: F0 *= 2 level, eta = ior_from_F0(F0)
     f0 = microfacet.f0_from_ior(ior.astype(np.float64))
@@ -1027,12 +1089,16 @@ def _transparent(ctx, args, p):
 
 @_op("dielectric", 1)
 def _dielectric(ctx, args, p):
-    """Glass (params reflect True) or Refraction BSDF: args colour, ior, normal."""
+    """Glass (params reflect True) or Refraction BSDF: args colour, ior,
+    normal[, roughness] (Bundle.add_rough_dielectric; params "multiscatter":
+    Blender's Multiscatter GGX, default True)."""
     n = ctx.n
     c = np.clip(_v(args[0], n), 0, None)
     b = Bundle.zeros(n)
-    b.add_dielectric(c, c if p.get("reflect", True) else np.zeros_like(c), np.maximum(_f(args[1], n), 1.0),
-                     _normal_arg(ctx, args[2]))
+    rough = _f(args[3], n) if len(args) > 3 and args[3] is not None else np.zeros(n, np.float32)
+    b.add_rough_dielectric(ctx, c, c if p.get("reflect", True) else np.zeros_like(c),
+                           np.maximum(_f(args[1], n), 1.0), rough, _normal_arg(ctx, args[2]),
+                           multiscatter=bool(p.get("multiscatter", True)))
     return b,
 
 

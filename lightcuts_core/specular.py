@@ -19,6 +19,14 @@ throughput beta, with the surface's coverage ``alpha``, into
   ``beta * alpha * transmission * (1 - F)`` refracts (Snell; eta = ior
   entering through the front face, 1 / ior leaving; total internal
   reflection refracts nothing);
+- a rough dielectric (roughness above surface.MIRROR_ROUGHNESS:
+  dielectric.py): its reflection is the point's GGX lobe (the glossy rays
+  below); its refraction N = max(1, glossy_samples) rays at a path's first
+  glossy or rough bounce (one later, through GLOSSY_ROULETTE), through
+  microfacets sampled from the view's visible normals, each of weight
+  ``beta * alpha * rough_transmission * (1 - F(wo.h)) G2 / G1(wo) / N``
+  (_rough_refraction_rays); they see what a refraction sees (the lights'
+  shapes, emission, the world: no light shades the BTDF);
 - a transparent ray, ``beta * (1 - alpha)``, straight on (alpha-cut cards,
   the Transparent BSDF);
 - glossy rays (the glossy bounce, PathLimits.glossy_samples): from a GGX
@@ -61,7 +69,8 @@ no rough transmission).
 The continued rays are traced together in the next round of the wavefront,
 and so on until no ray is left. Bounce limits as Cycles counts them
 (kernel/integrator/path_state.h): a mirror, dielectric or glossy-sampled
-reflection counts a glossy bounce, a refraction a transmission bounce, both count towards the
+reflection counts a glossy bounce, a refraction (smooth or rough) a
+transmission bounce, both count towards the
 total ``max_bounces``; a straight-through ray counts a transparent bounce.
 A ray whose bounce goes beyond a limit is still traced (a glossy ray only
 when it can gather something, GlossyGather), but only gathers
@@ -627,6 +636,20 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
                 (tr[rk] + 1 <= limits.transmission) & (b[rk] + 1 <= limits.max_bounces), False,
                 AREA_TRANSMISSION, _PATH_REFRACT)
 
+    # Rough dielectric: refraction rays through VNDF-sampled microfacets
+    # (dielectric.py; the reflection is the point's GGX lobe, below).
+    rough_t = getattr(surf, "rough_transmission", None)
+    if rough_t is not None:
+        rtw = coverage * rough_t
+        rows = np.flatnonzero(alive & (rtw.max(1) > 0))
+        if rows.size:
+            r, j, w, dd, pdf = _rough_refraction_rays(
+                rows, split, path, d, n, ng, entering, surf.ior, surf.transmission_roughness, rough_t, coverage,
+                max(1, int(limits.glossy_samples)))
+            add(r, w, dd, (g[r], tr[r] + 1, tp[r], b[r] + 1),
+                (tr[r] + 1 <= limits.transmission) & (b[r] + 1 <= limits.max_bounces), False, AREA_TRANSMISSION,
+                _PATH_ROUGH + j.astype(np.uint64), ray_split=np.ones(r.size, bool), ray_pdf=pdf)
+
     # Glossy rays from GGX lobes rougher than a mirror (the module docstring).
     lobe = points.ggx_lobe
     if int(limits.glossy_samples) > 0 and lobe is not None:
@@ -705,6 +728,7 @@ def _glossy_gather(scene) -> GlossyGather:
 # Branch tags of the path ids (_mix): a child's id is _mix(parent, tag).
 _PATH_CAMERA, _PATH_MIRROR, _PATH_REFLECT, _PATH_REFRACT, _PATH_STRAIGHT = (np.uint64(t) for t in range(1, 6))
 _PATH_GLOSSY = np.uint64(16)    # + j, the j-th glossy ray of a point
+_PATH_ROUGH = np.uint64(1 << 20)    # + j, the j-th rough refraction ray of a point
 
 
 def _mix(a, b) -> np.ndarray:
@@ -727,12 +751,12 @@ def _uniform(ids, dim: int) -> np.ndarray:
     return (_mix(ids, np.uint64(dim)) >> np.uint64(11)).astype(np.float64) * (1.0 / (1 << 53))
 
 
-def _stratified(parents: np.ndarray, k: int) -> tuple:
+def _stratified(parents: np.ndarray, k: int, base=_PATH_GLOSSY) -> tuple:
     """(u1, u2) (P * k,) float64 in [0, 1) for k samples of each of the P
     path ids ``parents``, stratified in both dimensions (N-rooks: u =
     (pi(j) + xi) / k, pi a random permutation of the strata per parent and
-    dimension), and the samples' ids (P * k,) uint64."""
-    ids = _mix(parents[:, None], _PATH_GLOSSY + np.arange(k, dtype=np.uint64)[None, :])    # (P, k)
+    dimension), and the samples' ids (P * k,) uint64 (_mix(parent, base + j))."""
+    ids = _mix(parents[:, None], base + np.arange(k, dtype=np.uint64)[None, :])    # (P, k)
     perm1 = np.argsort(_uniform(ids, 1), axis=1)
     perm2 = np.argsort(_uniform(ids, 2), axis=1)
     u1 = (perm1 + _uniform(ids, 3)) / k
@@ -807,3 +831,60 @@ def _glossy_rays(rows, split, path, d, n, ng, ggx, coverage, n_samples, others=N
         out_pdf.append(pdf[ok])
     return (np.concatenate(out_rows), np.concatenate(out_j), np.concatenate(out_w), np.concatenate(out_d),
             np.concatenate(out_pdf))
+
+
+def _rough_refraction_rays(rows, split, path, d, n, ng, entering, ior, roughness, colour, coverage, n_samples):
+    """Refraction rays of the hits ``rows`` through their rough dielectric
+    interfaces (dielectric.py): N = n_samples each where the path has not
+    split yet (split (H,) bool), else one through the Russian roulette
+    (GLOSSY_ROULETTE). d, n, ng (H,3) float64 the incoming directions, faced
+    shading and geometric normals; entering (H,) bool the ray hit the front
+    face (eta = ior, else 1 / ior); ior, roughness (H,); colour (H,3) the
+    refraction weight (surface.SurfaceSample.rough_transmission); coverage
+    (H,3) beta alpha; path (H,) uint64 the path ids.
+
+    Per ray: h from the view's visible normals (microfacet.sample_vndf,
+    stratified as the glossy rays, their own ids), wt its refraction, weight
+    coverage colour (1 - F(wo.h)) G2 / G1(wo) / N (dielectric.refraction_
+    weight); dropped where wt is not below both normals or at total
+    internal reflection (the reflection lobe takes F = 1 there). Returns
+    (rows (R,), j (R,), weights (R,3), directions (R,3), pdf (R,) the
+    closure's pdf of each direction, dielectric.refraction_pdf)."""
+    from . import dielectric
+    from .microfacet import fresnel_dielectric, sample_vndf
+    from .shading import GGX_MIN_COS_O, orthonormal_basis
+    out = ([], [], [], [], [])
+    for later in (False, True):
+        base = rows[split[rows] == later]
+        k = 1 if later else n_samples
+        if base.size == 0:
+            continue
+        u1, u2, ids = _stratified(path[base], k, _PATH_ROUGH)
+        r = np.repeat(base, k)
+        j = np.tile(np.arange(k), base.size)
+        wo = -d[r]
+        nn = n[r]
+        t, bt = orthonormal_basis(nn)
+        t, bt = t.astype(np.float64), bt.astype(np.float64)
+        cos_o = (wo * nn).sum(1)
+        local = np.stack([(wo * t).sum(1), (wo * bt).sum(1), np.maximum(cos_o, 1e-7)], axis=1)
+        a2 = np.maximum(roughness[r].astype(np.float64) ** 4, 1e-12)
+        h = sample_vndf(local, np.sqrt(a2), u1, u2)
+        hw = h[:, :1] * t + h[:, 1:2] * bt + h[:, 2:3] * nn
+        eta = np.where(entering[r], ior[r].astype(np.float64), 1.0 / np.maximum(ior[r].astype(np.float64), 1e-6))
+        wt, ok = dielectric.refract(wo, hw, eta)
+        c_o = (wo * hw).sum(1)
+        f = np.clip(fresnel_dielectric(np.clip(c_o, 0, 1), eta), 0, 1)
+        cos_t = (wt * nn).sum(1)
+        w = dielectric.refraction_weight(a2, cos_o, cos_t, f)
+        pdf = dielectric.refraction_pdf(a2, cos_o, h[:, 2], c_o, (wt * hw).sum(1), eta, f)
+        w3 = colour[r].astype(np.float64) * w[:, None]
+        ok &= (cos_o >= GGX_MIN_COS_O) & (cos_t < 0) & ((wt * ng[r]).sum(1) < 0) & (w > 0)
+        if later:   # (Russian roulette, GLOSSY_ROULETTE)
+            p = np.minimum(1.0, w3.max(1) / GLOSSY_ROULETTE)
+            ok &= _uniform(ids, 5) < p
+            w3 /= np.maximum(p, 1e-12)[:, None]
+        w3 *= coverage[r] / k
+        for lst, v in zip(out, (r, j, w3, wt, pdf)):
+            lst.append(v[ok])
+    return tuple(np.concatenate(v) for v in out)

@@ -36,6 +36,13 @@ Per hit point (``SurfaceSample``, structure of arrays, P points):
   Principled transmission weight t (metallic m): reflection (1-m) t,
   refraction (1-m) t sqrt(Base Color) (Cycles' transmission tint).
   Refraction BSDF of colour C: C and 0 (no reflection).
+- ``rough_transmission (P,3)``, ``transmission_roughness (P,)`` (None:
+  none): a rough dielectric interface (roughness above MIRROR_ROUGHNESS;
+  lightcuts_core/dielectric.py): its refraction weight (the colour times
+  the glass's multiscatter weight) that the renderer samples as refraction
+  rays through VNDF-sampled microfacets (specular.py), its index ``ior``;
+  its reflection is the point's GGX lobe (``ggx``, Fresnel F_d(c, eta)),
+  lit by Lightcuts as the other glossy lobes.
 
 ``RENDERED_TERMS`` names the terms beyond the diffuse and Phong lobes that
 the renderer honours; the add-on warns when a material uses one that is not
@@ -63,7 +70,7 @@ from . import shader_nodes
 # exponent and normal (see the module docstring): the specular paths
 # (specular.py) continue mirror and dielectric rays and straight-through
 # alpha, and gather the emission they see.
-RENDERED_TERMS: frozenset = frozenset({"alpha", "emission", "mirror", "transmission"})
+RENDERED_TERMS: frozenset = frozenset({"alpha", "emission", "mirror", "transmission", "rough_transmission"})
 
 
 @dataclasses.dataclass
@@ -110,6 +117,8 @@ class SurfaceSample:
     ior: np.ndarray
     transmission_reflection: np.ndarray
     ggx: np.ndarray | None = None   # (P,14) GGX lobes (shading.ShadingPoints.ggx); None: none
+    rough_transmission: np.ndarray | None = None      # (P,3) (the module docstring); None: none
+    transmission_roughness: np.ndarray | None = None  # (P,)
 
     def __len__(self) -> int:
         return int(self.alpha.shape[0])
@@ -220,6 +229,12 @@ def evaluate_surface(scene, hit: SurfaceHit) -> SurfaceSample:
             if sample.ggx is None:
                 sample.ggx = np.zeros((len(hit), 14), np.float32)
             sample.ggx[rows] = terms.ggx
+        if terms.rough_transmission is not None:
+            if sample.rough_transmission is None:
+                sample.rough_transmission = np.zeros((len(hit), 3), np.float32)
+                sample.transmission_roughness = np.zeros(len(hit), np.float32)
+            sample.rough_transmission[rows] = terms.rough_transmission
+            sample.transmission_roughness[rows] = terms.transmission_roughness
     return near_specular_to_mirror(_blurred(sample, hit), direction=hit.direction)
 
 

@@ -425,7 +425,8 @@ def opaque_materials(scene) -> np.ndarray:
         if program is not None and blocks[m]:
             # (uniform_shadow gave 0: a program of constant value)
             t = shader_nodes.evaluate_constant(program)
-            transmissive[m] |= float(np.max(np.asarray(t.transmission, np.float32))) > 0
+            transmissive[m] |= float(np.max(np.asarray(t.transmission, np.float32))) > 0 or (
+                t.rough_transmission is not None and float(np.max(t.rough_transmission)) > 0)
     out = blocks & ~transmissive
     try:
         scene._grid_opaque_materials = out

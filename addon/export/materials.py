@@ -51,8 +51,12 @@ Per closure (Cycles 5.0, intern/cycles/kernel/svm/closure.h):
   single-scattering GGX, named: nodes.MULTISCATTER).
 - Emission: ``emission += Color x Strength``. Transparent BSDF: ``T += Color``.
 - Glass BSDF (colour C): refraction and reflection weights C, its IOR.
-  Refraction BSDF (colour C): refraction weight C, no reflection. Both
-  smooth: a roughness above ROUGH_GLASS warns (rendered as smooth glass).
+  Refraction BSDF (colour C): refraction weight C, no reflection. A
+  roughness above lightcuts_core.surface.MIRROR_ROUGHNESS (both, and the
+  Principled transmission) is rough glass, evaluated per point
+  (lightcuts_core/dielectric.py: GGX, Multiscatter GGX's energy
+  compensation as the node's distribution; Beckmann named, rendered as
+  GGX); its constants' ``transmission`` a smooth stand-in.
 
 Textures, attributes and the other nodes of nodes.py are evaluated per
 point. Anything else is named in a warning (material, node, the socket it
@@ -149,6 +153,10 @@ def _info_from_terms(info: MaterialInfo, terms, row=None) -> None:
     info.alpha = float(pick(terms.alpha))
     info.emission = pick(terms.emission).astype(np.float32)
     info.transmission = pick(terms.transmission).astype(np.float32)
+    if getattr(terms, "rough_transmission", None) is not None:
+        # (rough glass, rendered per point: a smooth stand-in for consumers
+        # of the constants, e.g. the caustics warnings)
+        info.transmission = np.clip(info.transmission + pick(terms.rough_transmission), 0, 1).astype(np.float32)
     info.transmission_reflection = pick(terms.transmission_reflection).astype(np.float32)
     info.ior = float(pick(terms.ior))
 
@@ -227,6 +235,11 @@ def convert_material(material, textures: TextureTable | None = None) -> tuple[Ma
     if (np.any(terms.transmission > 0) or np.any(terms.transmission_reflection > 0)) and \
             "transmission" not in rendered:
         problems.append("transmission (glass, refraction) is not rendered yet (treated as absorbed)")
+    if getattr(terms, "rough_transmission", None) is not None and np.any(terms.rough_transmission > 0):
+        # (lightcuts_core/specular.py: rough refraction is sampled, not lit)
+        problems.append("rough glass / transmission: the direct light of point, spot and sun lights "
+                        "through its roughness (a lamp behind frosted glass) is not rendered; area lights, "
+                        "emission and the world seen through it are")
     for problem in problems:
         warnings.append(f"Material '{name}': {problem}")
     return info, warnings

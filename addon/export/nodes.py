@@ -387,11 +387,18 @@ class ProgramBuilder:
         return self.emit("transparent", [self.input(node, "Color", 'vector')])
 
     def _dielectric(self, node, reflect):
+        # rough glass (lightcuts_core/dielectric.py): Multiscatter GGX or
+        # GGX as the node's distribution (Beckmann renders as GGX, named)
+        from lightcuts_core.surface import MIRROR_ROUGHNESS
         r = node.inputs.get("Roughness")
-        if r is not None and (r.is_linked or r.default_value > ROUGH_GLASS):
-            self.problems.append(f"roughness of '{node.name}' ({node.bl_idname}) is rendered as smooth (roughness 0)")
+        rough = r is not None and (r.is_linked or r.default_value > MIRROR_ROUGHNESS)
+        dist = getattr(node, "distribution", "MULTI_GGX")
+        if rough and dist not in ("MULTI_GGX", "GGX"):
+            self.problems.append(f"distribution '{dist}' of {node.name} is not supported (rendered as "
+                                 "single-scattering GGX of its roughness)")
         return self.emit("dielectric", [self.input(node, "Color", 'vector'), self.input(node, "IOR", 'float'),
-                                        self._normal_in(node)], {"reflect": reflect})
+                                        self._normal_in(node), self.input(node, "Roughness", 'float')],
+                         {"reflect": reflect, "multiscatter": dist == "MULTI_GGX"}, varying=rough)
 
     def _n_ShaderNodeBsdfGlass(self, node, sock, name, feeds):
         return self._dielectric(node, True)
@@ -665,9 +672,6 @@ class ProgramBuilder:
                                   self._normal_in(node), h],
                          {"invert": bool(node.invert), "height_ops": height_ops,
                           "filter_width": filter_width}, varying=True)
-
-
-ROUGH_GLASS = 0.05
 
 
 def _baked_image(material, node, sock):

@@ -35,6 +35,13 @@ Kinds:
 - ``glossy_floor``: the floor a Glossy BSDF of roughness 0.3 (GGX) reflecting
   a lit coloured (red) back wall and the boxes: its glossy bounce (glossy
   indirect light, specular.py's glossy rays) is most of the floor's light.
+- ``rough_glass_pane``: glass_pane's pane of roughness 0.3 (Multiscatter
+  GGX, Blender's default) before a lit checker wall (a Checker Texture),
+  blurred through the frosted glass.
+- ``rough_glass_sphere``: glass_sphere's sphere of roughness 0.3.
+- ``rough_glass_backlit``: rough_glass_pane with a point lamp between the
+  pane and the wall: the pane glows with the light that reaches its far
+  face through the BTDF (Cycles' next-event estimation inside the glass).
 """
 
 from __future__ import annotations
@@ -49,7 +56,13 @@ import matched_scenes as ms
 from tools.bench.cycles_reference import cycles_settings as _cycles_settings
 
 KINDS = ("glass_sphere", "glass_pane", "mirror", "metal", "leaf", "screen", "glossy_sky", "leaf_texture",
-         "sphere_mirror", "glossy_env", "sun_mirror", "glossy_floor")
+         "sphere_mirror", "glossy_env", "sun_mirror", "glossy_floor", "rough_glass_pane", "rough_glass_sphere")
+# Built and measured (tools/bench/bench_rough_glass.py) but not matched by
+# test_specular_cycles: the lamp's light through the rough glass's BTDF is
+# not rendered yet (a warning says so)
+PENDING_KINDS = ("rough_glass_backlit",)
+# (the rough glass's roughness)
+ROUGH_GLASS = 0.3
 WIDTH, HEIGHT = 80, 60
 BOUNCES = dict(max_bounces=8, glossy_bounces=4, transmission_bounces=8, transparent_max_bounces=8)
 
@@ -166,10 +179,25 @@ def _quad(scene, name, corners, material):
     return ms._mesh_object(scene, name, corners, [(0, 1, 2, 3)], material)
 
 
-def _surroundings(scene, wall_y=2.0, wall_colour=(0.7, 0.65, 0.55)):
+def _checker_material(name, colour_a, colour_b, scale):
+    """A Diffuse BSDF whose colour is a Checker Texture (Generated coordinates)."""
+    mat = ms._diffuse_material(name, colour_a)
+    nt = mat.node_tree
+    diffuse = next(n for n in nt.nodes if n.bl_idname == "ShaderNodeBsdfDiffuse")
+    checker = nt.nodes.new("ShaderNodeTexChecker")
+    checker.inputs["Color1"].default_value = (*colour_a, 1.0)
+    checker.inputs["Color2"].default_value = (*colour_b, 1.0)
+    checker.inputs["Scale"].default_value = scale
+    nt.links.new(checker.outputs["Color"], diffuse.inputs["Color"])
+    return mat
+
+
+def _surroundings(scene, wall_y=2.0, wall_colour=(0.7, 0.65, 0.55), checker=False):
     """The back wall and a point light and an area light (invisible to the
-    camera, seen in reflections, as Cycles' defaults)."""
-    wall = ms._diffuse_material("Wall", wall_colour)
+    camera, seen in reflections, as Cycles' defaults). checker: the wall a
+    checker of wall_colour and a dark grey."""
+    wall = (_checker_material("Wall", wall_colour, (0.12, 0.12, 0.14), 12.0) if checker
+            else ms._diffuse_material("Wall", wall_colour))
     _quad(scene, "Wall", [(-5, wall_y, 0), (5, wall_y, 0), (5, wall_y, 4), (-5, wall_y, 4)], wall)
     ms._light(scene, "Key", "POINT", (-1.5, -2.0, 3.0), 250.0, colour=(1.0, 0.95, 0.9), shadow_soft_size=0.0)
     ms._light(scene, "Panel", "AREA", (1.2, -1.0, 2.6), 150.0, target=(0.0, 1.0, 0.5), shape="RECTANGLE",
@@ -192,14 +220,16 @@ def _box(scene, name, material, lo, hi):
 
 def build_scene(kind: str):
     """A fresh bpy state holding the specular matched scene of ``kind``."""
-    if kind not in KINDS:
-        raise ValueError(f"kind: expected one of {KINDS}, got {kind!r}")
+    if kind not in KINDS + PENDING_KINDS:
+        raise ValueError(f"kind: expected one of {KINDS + PENDING_KINDS}, got {kind!r}")
     scene = ms._base_scene()
     scene.render.resolution_x, scene.render.resolution_y = WIDTH, HEIGHT
     if kind == "glossy_floor":
         _surroundings(scene, wall_colour=(0.8, 0.25, 0.15))
         floor = _material("GlossyFloor", "ShaderNodeBsdfGlossy", Color=(0.8, 0.8, 0.8), Roughness=0.3)
         bpy.data.objects["Floor"].data.materials[0] = floor
+    elif kind in ("rough_glass_pane", "rough_glass_backlit"):
+        _surroundings(scene, checker=True)
     elif kind not in ("glossy_sky", "glossy_env", "sun_mirror"):
         _surroundings(scene)
     if kind == "glass_sphere":
@@ -208,6 +238,16 @@ def build_scene(kind: str):
     elif kind == "glass_pane":
         glass = _material("Pane", "ShaderNodeBsdfGlass", Color=(0.95, 1.0, 0.97), Roughness=0.0, IOR=1.5)
         _box(scene, "Pane", glass, (-1.2, -1.6, 0.2), (1.2, -1.57, 1.8))
+    elif kind in ("rough_glass_pane", "rough_glass_backlit"):
+        glass = _material("FrostedPane", "ShaderNodeBsdfGlass", Color=(0.95, 1.0, 0.97), Roughness=ROUGH_GLASS,
+                          IOR=1.5)
+        _box(scene, "Pane", glass, (-1.2, -1.6, 0.2), (1.2, -1.57, 1.8))
+        if kind == "rough_glass_backlit":
+            ms._light(scene, "Lamp", "POINT", (0.2, -1.2, 1.1), 40.0, colour=(1.0, 0.8, 0.55), shadow_soft_size=0.0)
+    elif kind == "rough_glass_sphere":
+        glass = _material("FrostedGlass", "ShaderNodeBsdfGlass", Color=(1.0, 1.0, 1.0), Roughness=ROUGH_GLASS,
+                          IOR=1.45)
+        _sphere(scene, "GlassSphere", glass, (0.1, -1.2, 0.75), 0.7)
     elif kind == "mirror":
         mirror = _material("Mirror", "ShaderNodeBsdfGlossy", Color=(0.9, 0.9, 0.9), Roughness=0.0)
         _quad(scene, "Mirror", [(-2.5, 1.2, 0.05), (1.0, 1.9, 0.05), (1.0, 1.9, 2.5), (-2.5, 1.2, 2.5)], mirror)

@@ -97,7 +97,13 @@ def test_principled_transmission_is_a_dielectric_interface(addon):
     assert not any("roughness" in w for w in warnings), warnings
 
 
-def test_glass_refraction_and_rough_glass_warning(addon):
+def test_glass_refraction_and_rough_glass(addon):
+    """A smooth Glass BSDF is the smooth dielectric's constants; a rough one
+    (roughness 0.4) is rendered, without a warning, per point: a rough
+    refraction of the colour times the multiscatter weight (> 1) and a GGX
+    reflection lobe, no smooth terms, and a warning names what is not
+    rendered of it (point-like lights through the rough refraction); a
+    rough Refraction BSDF's default Beckmann distribution is named."""
     mat, nt, out = _material("Window")
     glass = _node(nt, 'ShaderNodeBsdfGlass', Color=(0.9, 0.95, 1.0, 1.0), IOR=1.33, Roughness=0.0)
     nt.links.new(glass.outputs[0], out.inputs["Surface"])
@@ -110,8 +116,21 @@ def test_glass_refraction_and_rough_glass_warning(addon):
     assert not any("not supported" in w for w in warnings), warnings
 
     glass.inputs["Roughness"].default_value = 0.4
-    _, warnings = _convert(mat)
-    assert any("'Window'" in w and glass.name in w and "roughness" in w for w in warnings), warnings
+    info, warnings = _convert(mat)
+    assert len(warnings) == 1 and "'Window'" in warnings[0] and "point, spot and sun" in warnings[0], warnings
+    assert info.program is not None
+    from lightcuts_core import shader_nodes
+    n = 4
+    z = np.tile(np.array([[0.0, 0.0, 1.0]], np.float32), (n, 1))
+    view = np.tile(np.array([[0.6, 0.0, 0.8]], np.float32), (n, 1))
+    ctx = shader_nodes.Context(n, np.zeros((n, 3), np.float32), z, z, view, None, lambda name: None)
+    terms = shader_nodes.evaluate(info.program, ctx)
+    np.testing.assert_allclose(terms.transmission, 0)
+    np.testing.assert_allclose(terms.transmission_roughness, 0.4, rtol=1e-6)
+    w = terms.rough_transmission / np.array([0.9, 0.95, 1.0])
+    assert np.all(w > 1.0) and np.all(w < 1.1), w
+    assert terms.ggx is not None and np.all(terms.ggx[:, 0] == pytest.approx(0.4 ** 4, rel=1e-5))
+    assert np.all(terms.ggx[:, 1] == pytest.approx(1.33))
 
     mat2, nt2, out2 = _material("Lens")
     refr = _node(nt2, 'ShaderNodeBsdfRefraction', Color=(1.0, 1.0, 1.0, 1.0), IOR=1.6)
@@ -120,6 +139,9 @@ def test_glass_refraction_and_rough_glass_warning(addon):
     np.testing.assert_allclose(info2.transmission, 1.0)
     np.testing.assert_allclose(info2.transmission_reflection, 0.0)
     assert info2.ior == pytest.approx(1.6)
+    refr.inputs["Roughness"].default_value = 0.3
+    _, warnings = _convert(mat2)
+    assert any("'Lens'" in w and "BECKMANN" in w for w in warnings), warnings
 
 
 def test_mix_shader_transparent_and_diffuse(addon):
@@ -244,7 +266,7 @@ def test_scene_export_carries_the_surface_terms(empty_scene):
     """export_scene puts the terms into the Scene (mat_alpha, mat_ior...)."""
     from lightcuts_addon.export.scene import export_scene
     scene = empty_scene
-    mat = _principled("Pane", **{"Transmission Weight": 1.0, "IOR": 1.52, "Alpha": 0.5})
+    mat = _principled("Pane", **{"Transmission Weight": 1.0, "IOR": 1.52, "Alpha": 0.5, "Roughness": 0.0})
     bpy.ops.mesh.primitive_plane_add(size=2)
     bpy.context.object.data.materials.append(mat)
     cam = bpy.data.objects.new("Cam", bpy.data.cameras.new("Cam"))

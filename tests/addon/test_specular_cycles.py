@@ -4,7 +4,7 @@ The scenes of specular_scenes.py (glass sphere, glass pane, mirror, a
 roughness-0.05 metal reflecting an area light, an alpha card, a leaf cut out
 of an image texture's alpha, an emissive
 screen seen directly and in a mirror, a roughness-0.3 cube under a sky and a
-5 degree sun) rendered by the Lightcuts engine (pixel-centre sampling, spp 1,
+5 degree sun, a roughness-0.3 glass pane and sphere: lightcuts_core/dielectric.py) rendered by the Lightcuts engine (pixel-centre sampling, spp 1,
 the scene's Light Paths limits) against tests/data/cycles_spec_<kind>.exr
 (tests/data/make_specular_refs.py). Over the pixels whose reference
 luminance exceeds 1% of the mean:
@@ -58,7 +58,7 @@ BUDGETS = {"glossy_env": 1024}
 ERROR = {"glossy_sky": 0.01, "glossy_env": 0.01}
 # Glossy Samples per kind (the engine's default otherwise): the glossy floor's
 # light is its glossy bounce, whose noise at spp 1 the samples average.
-GLOSSY_SAMPLES = {"glossy_floor": 32}
+GLOSSY_SAMPLES = {"glossy_floor": 32, "rough_glass_pane": 32, "rough_glass_sphere": 32, "rough_glass_backlit": 32}
 
 
 def _reference(kind):

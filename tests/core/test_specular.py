@@ -603,3 +603,48 @@ def test_an_object_hidden_from_glossy_rays_is_gone_from_the_mirror():
               for _ in range(2)]
     objects(direct[0], 3 | lightsets.OBJECT_NO_GLOSSY)
     np.testing.assert_allclose(render(direct[0]).radiance, render(direct[1]).radiance, rtol=1e-5, atol=1e-7)
+
+
+def _rough_glass_program(colour, rough, ior=1.5):
+    """The node program JSON of a Glass BSDF of colour, roughness and IOR
+    (Multiscatter GGX: shader_nodes' dielectric op)."""
+    from lightcuts_core import shader_nodes as sn
+    return sn.Program([sn.Op("dielectric", 0, [list(colour), [ior], None, [rough]],
+                             {"reflect": True, "multiscatter": True})], 1, 0).to_json()
+
+
+@pytest.mark.parametrize("rough", [0.3, 0.7])
+def test_rough_glass_keeps_the_seen_worlds_energy(rough):
+    """A white rough glass plane filling the view under a uniform world 0.5
+    that only the rays see: its reflection (the GGX lobe's glossy rays) and
+    its refraction rays (dielectric.py) together carry all the world's
+    light, 0.5 over the image within 2% (Cycles' compensation W E = 1;
+    without W the image would lose 1 - E: 3% at 0.3 and grazing views, 10%
+    at 0.7)."""
+    from lightcuts_core import dielectric
+    scene = _furnace_plane(sky_lights=False)
+    scene.mat_program = (_rough_glass_program((1, 1, 1), rough),)
+    res = render(scene.validate(), glossy_samples=16)
+    y = res.radiance.mean(-1)
+    assert y.mean() == pytest.approx(0.5, rel=0.02), y.mean()
+    assert y.min() > 0.4 and y.max() < 0.6
+    e = dielectric.glass_albedo(np.array([rough]), np.array([0.3]), np.array([1.5]))[0]
+    assert e < 0.98
+
+
+@pytest.mark.parametrize("block_cuts", [True, False])
+def test_lightcuts_at_error_zero_equals_the_reference_with_rough_glass(block_cuts):
+    """A roughness-0.3 glass slab before a sunlit wall, in the glossy room's
+    light: the rough refraction rays' secondary points (and the glass's
+    reflection lobe) are shared by Lightcuts and the exact reference."""
+    scene = _pane_scene(1.5)
+    scene.mat_program = ("", _rough_glass_program((0.9, 1.0, 0.95), 0.3))
+    scene = scene.validate()
+    ref = render(scene, reference=True, glossy_samples=4)
+    lc = render(scene, reference=False, error=0.0, max_cut=10 ** 6, block_cuts=block_cuts,
+                visibility_grid=False, glossy_samples=4)
+    assert ref.stats.secondary_points > 2 * W * H
+    smooth = render(_pane_scene(1.5), reference=True)
+    assert np.abs(ref.radiance - smooth.radiance).mean() > 0.01 * smooth.radiance.mean()
+    np.testing.assert_allclose(lc.radiance, ref.radiance, rtol=2e-5, atol=1e-7)
+    np.testing.assert_allclose(lc.emission, ref.emission)

@@ -28,7 +28,7 @@ DEFAULT_SAMPLES = 4096
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    kinds = list(specular_scenes.KINDS)
+    kinds = list(specular_scenes.KINDS) + list(specular_scenes.PENDING_KINDS)
     ap.add_argument("kinds", nargs="*", default=kinds, help=f"any of {', '.join(kinds)} (default: all)")
     ap.add_argument("--samples", type=int, default=DEFAULT_SAMPLES, help="total samples (split over two seeds)")
     ap.add_argument("--out", default=HERE)

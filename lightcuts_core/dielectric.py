@@ -1,0 +1,178 @@
+"""Rough dielectric interfaces (Cycles' microfacet GGX glass: the Glass and
+Refraction BSDFs and the Principled BSDF's transmission of roughness above
+the mirror threshold) as the renderer needs them: the closure's energy
+compensation and sampled refraction directions.
+
+Walter, Marschner, Li & Torrance 2007's microfacet BTDF with GGX normals and
+Heitz 2014's height-correlated Smith masking-shadowing, as Cycles 5.0.1
+evaluates it (kernel/closure/bsdf_microfacet.h, bsdf_microfacet_eval and
+_sample of a glass closure). For a view wo (n.wo > 0), a half vector h and
+eta = n_t / n_i (ior entering the front face, 1 / ior leaving it):
+
+    F           = F_d(wo.h, eta)                    (1 at total internal reflection)
+    reflection  wi = 2 (wo.h) h - wo,               weight F   W G2 / G1(wo)
+    refraction  wt = -wo / eta + ((wo.h) / eta - cos_t) h,  cos_t^2 = 1 - (1 - (wo.h)^2) / eta^2,
+                                                    weight (1-F) W G2 / G1(wo)
+
+for h sampled from the visible normals of the view (microfacet.sample_vndf;
+weight = eval / pdf of both lobes summed), G2 / G1(wo) = (1 + Lambda(wo)) /
+(1 + Lambda(wo) + Lambda(w)). The reflection is the GGX lobe of Fresnel
+F_d(c, eta) that Lightcuts shades and the glossy rays sample (its Fresnel
+coefficient C = W x the reflection colour, shader_nodes.add_ggx); the
+refraction is sampled here (specular.py).
+
+W is Cycles' multiscatter compensation of a glass closure
+(microfacet_ggx_preserve_energy, CLOSURE_BSDF_MICROFACET_GGX_GLASS_ID),
+applied to both lobes:
+
+    W = 1 + F_ms (1 - E) / E,   F_ms = F_ss E_avg / (1 - F_ss (1 - E_avg))
+
+with E = E_glass(roughness, mu_o, eta) the directional albedo of the single-
+scattering glass (reflection plus refraction, Fresnel included), E_avg its
+cosine-weighted mean over mu, F_ss the closure's colour (Glass BSDF: its
+Color; Principled: the transmission tint sqrt(Base Color)); white glass:
+W = 1 / E. The tables are integrated here by quadrature on Cycles' grids
+(16^3 roughness x mu x z, z = sqrt(|eta - 1| / (eta + 1)), eta of z: F0 =
+z^4; the inverse table for eta < 1 reads z of 1 / eta) and read with the
+same linear interpolation (as microfacet.py's albedo tables).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .microfacet import _grid, _lerp_index, _read_2d, fresnel_dielectric, ior_from_f0, lambda_ggx
+
+_TABLE = 16
+_E_SLICES: dict = {}      # (inverse, z index) -> (16 mu, 16 rough) E_glass
+_EAVG_SLICES: dict = {}   # (inverse, z index) -> (16 rough,) E_avg
+# quadrature of glass_albedo: visible normals (microfacet.sample_vndf) on a
+# midpoint grid of G x G in (u1, u2); against 200,000 random samples within
+# 0.3% (tests/core/test_dielectric.py; a D cos-distributed 512 x 32 grid
+# was 1.1% off at roughness 0.8, mu 0.2, leaving the glass)
+_G = 64
+
+
+def glass_albedo(rough, mu, eta) -> np.ndarray:
+    """(K,) E_glass (rough, mu, eta (K,)): the mean over the view's visible
+    normals of F G2/G1 (reflection above the surface) + (1 - F) G2/G1
+    (refraction below it), F = F_d(wo.h, eta)."""
+    from .microfacet import reflection_weight, sample_vndf
+    rough = np.asarray(rough, np.float64)
+    k = rough.size
+    g = (np.arange(_G) + 0.5) / _G
+    u1, u2 = (np.tile(x.ravel(), k) for x in np.meshgrid(g, g))
+    a2 = np.repeat(np.maximum(rough ** 4, 1e-12), _G * _G)
+    m = np.repeat(np.maximum(np.asarray(mu, np.float64), 1e-4), _G * _G)
+    e = np.repeat(np.asarray(eta, np.float64), _G * _G)
+    wo = np.stack([np.sqrt(1 - m * m), np.zeros_like(m), m], axis=1)
+    h = sample_vndf(wo, np.sqrt(a2), u1, u2)
+    c = (wo * h).sum(1)
+    f = np.clip(fresnel_dielectric(np.clip(c, 0, 1), e), 0, 1)
+    wi = 2 * c[:, None] * h - wo                                      # reflection
+    refl = reflection_weight(a2, m, wi[:, 2], f[:, None])[:, 0]
+    wt, ok = refract(wo, h, e)
+    refr = np.where(ok, refraction_weight(a2, m, wt[:, 2], f), 0.0)
+    return np.clip((refl + refr).reshape(k, _G * _G).mean(1), 0, 1)
+
+
+def _slice(inverse: bool, k: int) -> tuple:
+    key = (bool(inverse), int(k))
+    tab = _E_SLICES.get(key)
+    if tab is None:
+        z = min(max(k / (_TABLE - 1), 1e-4), 0.99)
+        eta = float(ior_from_f0(z ** 4))                   # Cycles' ior_parametrization: F0 = z^4
+        if inverse:
+            eta = 1.0 / eta
+        r = _grid(_TABLE)
+        rr, mm = np.meshgrid(r, r)                         # rows: mu, columns: rough
+        tab = glass_albedo(rr.ravel(), mm.ravel(), np.full(rr.size, eta)).reshape(_TABLE, _TABLE)
+        mu = np.arange(_TABLE) / (_TABLE - 1)
+        f = 2 * mu[:, None] * tab                          # E_avg = int 2 mu E dmu (trapezoids)
+        _E_SLICES[key] = tab
+        _EAVG_SLICES[key] = np.clip(0.5 * (f[1:] + f[:-1]).sum(axis=0) / (_TABLE - 1), 0, 1)
+    return _E_SLICES[key], _EAVG_SLICES[key]
+
+
+def glass_e(rough, mu, eta) -> tuple:
+    """((P,) E_glass, (P,) E_avg) read from the tables at roughness rough,
+    mu = n.wo and relative index eta (P,) (trilinear in z; the inverse
+    table where eta < 1)."""
+    rough = np.asarray(rough, np.float64).reshape(-1)
+    mu = np.asarray(mu, np.float64).reshape(-1)
+    eta = np.broadcast_to(np.asarray(eta, np.float64), rough.shape)
+    inverse = eta < 1
+    e_out = np.zeros(rough.shape)
+    avg_out = np.zeros(rough.shape)
+    ior = np.where(inverse, 1 / np.maximum(eta, 1e-6), eta)
+    z = np.sqrt(np.abs((ior - 1) / (ior + 1)))
+    z0, z1, tz = _lerp_index(z, _TABLE)
+    for inv in (False, True):
+        side = inverse == inv
+        if not side.any():
+            continue
+        for k in np.unique(np.concatenate([z0[side], z1[side]])):
+            w = side * (np.where(z0 == k, 1 - tz, 0.0) + np.where(z1 == k, tz, 0.0))
+            rows = np.flatnonzero(w > 0)
+            if rows.size == 0:
+                continue
+            tab, avg = _slice(inv, int(k))
+            e_out[rows] += w[rows] * _read_2d(tab, rough[rows], mu[rows])
+            i0, i1, t = _lerp_index(rough[rows], _TABLE)
+            avg_out[rows] += w[rows] * (avg[i0] * (1 - t) + avg[i1] * t)
+    return e_out, avg_out
+
+
+def glass_weight(rough, mu, eta, fss) -> np.ndarray:
+    """(P,3) W = 1 + F_ms (1 - E) / E of a glass closure (the module
+    docstring; fss (P,3) its colour, saturated)."""
+    e, e_avg = glass_e(rough, mu, eta)
+    e = np.maximum(e, 1e-4)[:, None]
+    e_avg = e_avg[:, None]
+    fss = np.clip(np.asarray(fss, np.float64), 0, 1)
+    fms = fss * e_avg / np.maximum(1 - fss * (1 - e_avg), 1e-6)
+    return 1 + fms * (1 - e) / e
+
+
+def refract(wo: np.ndarray, h: np.ndarray, eta: np.ndarray) -> tuple:
+    """(wt (R,3) unit refraction directions, ok (R,) bool: not total internal
+    reflection) of views wo (R,3) (towards the viewer) through microfacets
+    of normals h (R,3), wo.h > 0, eta (R,) = n_t / n_i:
+
+        c = wo.h, cos_t^2 = 1 - (1 - c^2) / eta^2,
+        wt = -wo / eta + (c / eta - cos_t) h"""
+    c = (wo * h).sum(1)
+    sin2_t = (1 - c * c) / (eta * eta)
+    ok = (sin2_t < 1) & (c > 0)
+    cos_t = np.sqrt(np.clip(1 - sin2_t, 0, 1))
+    wt = -wo / eta[:, None] + (c / eta - cos_t)[:, None] * h
+    wt /= np.maximum(np.linalg.norm(wt, axis=1, keepdims=True), 1e-30)
+    return wt, ok
+
+
+def refraction_weight(a2, cos_o, cos_t, f) -> np.ndarray:
+    """(R,) the weight eval / pdf of a refraction through a VNDF-sampled
+    microfacet, both glass lobes summed: (1 - F) G2 / G1(wo) =
+    (1 - F) (1 + Lambda(wo)) / (1 + Lambda(wo) + Lambda(wt)); a2 (R,),
+    cos_o = n.wo > 0, cos_t = n.wt (< 0 for a refraction, else weight 0),
+    f (R,) F_d(wo.h, eta)."""
+    a2 = np.asarray(a2, np.float64)
+    ok = np.asarray(cos_t) < 0
+    lam_o = lambda_ggx(a2, np.asarray(cos_o, np.float64))
+    lam_t = lambda_ggx(a2, np.where(ok, cos_t, 1.0).astype(np.float64))
+    return np.where(ok, (1 - np.asarray(f, np.float64)) * (1 + lam_o) / (1 + lam_o + lam_t), 0.0)
+
+
+def refraction_pdf(a2, cos_o, cos_h, c_o, c_t, eta, f) -> np.ndarray:
+    """(R,) Cycles' pdf of a glass closure's refraction direction (its
+    mixture pdf for Filter Glossy's min_ray_pdf; reflect_pdf = F):
+    pdf = (1 - F) D(h) |c_o c_t| / (n.wo (c_t + c_o / eta)^2 (1 + Lambda(wo))),
+    c_o = wo.h, c_t = wt.h."""
+    a2 = np.asarray(a2, np.float64)
+    ch = np.asarray(cos_h, np.float64)
+    d = np.where(ch > 0, a2 / (math.pi * (1.0 + (a2 - 1.0) * ch * ch) ** 2), 0.0)
+    co = np.maximum(np.asarray(cos_o, np.float64), 1e-7)
+    den = np.maximum((c_t + c_o / eta) ** 2, 1e-30)
+    return (1 - f) * d * np.abs(c_o * c_t) / (co * den * (1 + lambda_ggx(a2, co)))
