@@ -7,10 +7,11 @@ pilot) read the frame's points before the first tile; holding them in
 memory made the parent's memory grow with the image (~150 B per point of
 ShadingPoints' arrays; docs/PERFORMANCE.md, "Memory and scale: the night
 city"). PointSpool writes each batch's ShadingPoints arrays to files (one
-.npy per batch and field) as the batch is traced and reads back only the
-rows asked for (a tile's points, the pre-passes' samples), each read
-through a memory map opened and closed for it: the process holds a tile's
-points, not the frame's (the OS's page cache keeps what it can spare).
+raw file per field, the batches appended) as the batch is traced and reads
+back only the rows asked for (a tile's points: one read per field; the
+pre-passes' samples: per batch, the run of rows that holds them): the
+process holds a tile's points, not the frame's (the OS's page cache keeps
+what it can spare).
 
 The rows read are the bytes written, so a render's image is the one of
 the points held in memory. take(index) is what ShadingPoints.take gives
@@ -24,12 +25,46 @@ from __future__ import annotations
 import os
 import shutil
 import tempfile
+import threading
 
 import numpy as np
 
 from .shading import ShadingPoints
 
 _OPTIONAL = ("smooth_normal", "object", "ggx")
+
+
+class _Column:
+    """One field's rows of every batch appended in one raw file: batches[k]
+    = (byte offset, rows, dtype, row shape). Reads and writes under the
+    spool's lock (tiles are read from several threads)."""
+
+    def __init__(self, path: str):
+        self.file = open(path, "w+b")
+        self.end = 0
+        self.batches: dict = {}
+
+    def write(self, batch: int, a: np.ndarray) -> None:
+        a = np.ascontiguousarray(a)
+        self.file.seek(self.end)
+        if a.size:
+            self.file.write(memoryview(a).cast("B"))
+        self.batches[batch] = (self.end, len(a), a.dtype, a.shape[1:])
+        self.end += a.nbytes
+
+    def read(self, batch: int, lo: int, hi: int) -> np.ndarray:
+        """Rows [lo, hi) of one batch (a new array)."""
+        offset, _, dtype, tail = self.batches[batch]
+        out = np.empty((hi - lo,) + tail, dtype)
+        if out.size:
+            row = out.nbytes // out.shape[0]
+            self.file.seek(offset + lo * row)
+            if self.file.readinto(memoryview(out).cast("B")) != out.nbytes:
+                raise OSError(f"the spool file {self.file.name} is short")
+        return out
+
+    def close(self) -> None:
+        self.file.close()
 
 
 class PointSpool:
@@ -45,12 +80,21 @@ class PointSpool:
         self.has = {name: False for name in _OPTIONAL}   # (some batch has the optional field)
         self.sample_starts = [0]          # (B+1,) first sample of each batch's per-sample arrays
         self.sample_names: list = []      # per batch: the per-sample arrays written
+        self.columns: dict = {}           # name -> _Column
+        self.lock = threading.Lock()
 
     def __len__(self) -> int:
         return int(self.starts[-1])
 
-    def _file(self, batch: int, name: str) -> str:
-        return os.path.join(self.path, f"{batch:05d}-{name}.npy")
+    def _write(self, batch: int, name: str, a: np.ndarray) -> None:
+        with self.lock:
+            if name not in self.columns:
+                self.columns[name] = _Column(os.path.join(self.path, name + ".bin"))
+            self.columns[name].write(batch, a)
+
+    def _rows(self, batch: int, name: str, lo: int, hi: int) -> np.ndarray:
+        with self.lock:
+            return self.columns[name].read(batch, lo, hi)
 
     def append(self, points: ShadingPoints) -> None:
         """Write one batch's points (raises OSError when a file cannot be
@@ -58,7 +102,7 @@ class PointSpool:
         batch = len(self.fields)
         names = list(ShadingPoints._ARRAYS) + [n for n in _OPTIONAL if getattr(points, n) is not None]
         for name in names:
-            np.save(self._file(batch, name), np.ascontiguousarray(getattr(points, name)))
+            self._write(batch, name, getattr(points, name))
         for name in _OPTIONAL:
             self.has[name] = self.has[name] or name in names
         self.fields.append(set(names))
@@ -71,7 +115,7 @@ class PointSpool:
         batch = len(self.sample_names)
         n = None
         for name, a in arrays.items():
-            np.save(self._file(batch, "s-" + name), np.ascontiguousarray(a))
+            self._write(batch, "s-" + name, a)
             n = len(a) if n is None else n
         self.sample_names.append(set(arrays))
         self.sample_starts.append(self.sample_starts[-1] + int(n or 0))
@@ -84,24 +128,28 @@ class PointSpool:
         for k in range(len(self.sample_names)):      # (a loop per batch: those overlapping [a, b))
             lo, hi = max(a, starts[k]), min(b, starts[k + 1])
             if lo < hi or (not pieces and k == len(self.sample_names) - 1):
-                m = np.load(self._file(k, "s-" + name), mmap_mode="r")
-                pieces.append(np.array(m[max(lo - starts[k], 0):max(hi - starts[k], 0)]))
-                del m
+                pieces.append(self._rows(k, "s-" + name, max(lo - starts[k], 0), max(hi - starts[k], lo - starts[k], 0)))
         return np.concatenate(pieces) if len(pieces) > 1 else pieces[0]
 
     def _read(self, batch: int, name: str, local) -> np.ndarray:
         """Rows ``local`` (an index array or a slice, of the batch) of one
-        field, copied out of a memory map closed after the read; a missing
+        field: a slice read as it is, an index array as the run of rows
+        from its least to its largest (at most the batch's); a missing
         optional field filled as _concat_points fills it."""
         if name not in self.fields[batch]:
             if name == "smooth_normal":
                 return self._read(batch, "normal", local)
             n = len(np.arange(self.starts[batch], self.starts[batch + 1])[local])
             return np.full(n, -1, np.int32) if name == "object" else np.zeros((n, 14), np.float32)
-        m = np.load(self._file(batch, name), mmap_mode="r")
-        out = np.array(m[local])
-        del m
-        return out
+        if isinstance(local, slice):
+            lo, hi, _ = local.indices(self.starts[batch + 1] - self.starts[batch])
+            return self._rows(batch, name, lo, max(lo, hi))
+        if local.size == 0:
+            return self._rows(batch, name, 0, 0)
+        lo = int(local.min())
+        run = self._rows(batch, name, lo, int(local.max()) + 1)
+        return run if run.shape[0] == local.size and local[0] == lo and (np.diff(local) == 1).all() \
+            else run[local - lo]
 
     def _gather(self, index: np.ndarray) -> ShadingPoints:
         index = np.asarray(index, np.int64).reshape(-1)
@@ -109,7 +157,8 @@ class PointSpool:
         batch = np.searchsorted(starts, index, side="right") - 1
         if index.size and (index.min() < 0 or index.max() >= len(self)):
             raise IndexError("PointSpool: row out of range")
-        order = np.argsort(batch, kind="stable")       # (rows grouped by batch, put back in order below)
+        ordered = bool((np.diff(batch) >= 0).all())   # (a tile's rows: one batch, in order)
+        order = np.arange(index.size) if ordered else np.argsort(batch, kind="stable")
         sb = batch[order]
         bounds = np.flatnonzero(np.r_[True, sb[1:] != sb[:-1], True]) if index.size else np.zeros(1, np.int64)
         names = list(ShadingPoints._ARRAYS) + [n for n in _OPTIONAL if self.has[n]]
@@ -119,14 +168,17 @@ class PointSpool:
             local = index[order[a:b]] - starts[k]
             for name in names:
                 pieces[name].append(self._read(k, name, local))
-        back = np.empty_like(order)
-        back[order] = np.arange(order.size)
+        back = None
+        if not ordered:
+            back = np.empty_like(order)
+            back[order] = np.arange(order.size)
 
         def field(name):
             if not pieces[name]:
                 shape = {"exponent": (0,), "object": (0,), "ggx": (0, 14)}.get(name, (0, 3))
                 return np.zeros(shape, np.int32 if name == "object" else np.float32)
-            return np.concatenate(pieces[name])[back]
+            out = pieces[name][0] if len(pieces[name]) == 1 else np.concatenate(pieces[name])
+            return out if back is None else out[back]
         return ShadingPoints(*(field(n) for n in ShadingPoints._ARRAYS),
                              **{n: field(n) if self.has[n] else None for n in _OPTIONAL})
 
@@ -148,10 +200,15 @@ class PointSpool:
         return np.concatenate(parts)
 
     def close(self) -> None:
+        with self.lock:
+            for column in self.columns.values():
+                column.close()
+            self.columns = {}
         shutil.rmtree(self.path, ignore_errors=True)
 
     def __del__(self):
-        self.close()
+        if hasattr(self, "lock"):
+            self.close()
 
 
 class SpooledSamples:

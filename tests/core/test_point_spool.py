@@ -4,7 +4,6 @@ frame's, the image and statistics are those of the points held in memory,
 the parent holds no frame-sized points array, and the folder is gone
 after the render (docs/PERFORMANCE.md, "Memory and scale")."""
 
-import glob
 import os
 import tempfile
 import tracemalloc
@@ -12,7 +11,7 @@ import tracemalloc
 import numpy as np
 import pytest
 
-from lightcuts_core import render as render_module, testscenes
+from lightcuts_core import point_spool, render as render_module, testscenes
 from lightcuts_core.memory import traced_peak
 from lightcuts_core.point_spool import PointSpool
 from lightcuts_core.render import Renderer, RenderSettings
@@ -83,9 +82,14 @@ def test_spooled_points_give_the_image_of_points_in_memory(case, tmp_path, monke
     monkeypatch.setattr(render_module, "SPOOL_POINTS", False)
     held = _render(make, kw, tmp_path / "held")
     monkeypatch.setattr(render_module, "SPOOL_POINTS", True)
-    before = set(glob.glob(os.path.join(tempfile.gettempdir(), "lightcuts-points-*")))
+    folder = tmp_path / "temp"            # (the system's temporary folder, for this render only)
+    folder.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(folder))
+    batches = []
+    append = point_spool.PointSpool.append
+    monkeypatch.setattr(point_spool.PointSpool, "append", lambda self, p: (batches.append(len(p)), append(self, p)))
     spooled = _render(make, kw, tmp_path / "spooled")
-    assert set(glob.glob(os.path.join(tempfile.gettempdir(), "lightcuts-points-*"))) <= before   # (deleted)
+    assert len(batches) > 1 and not os.listdir(folder)   # (spooled, then deleted)
     for field in FIELDS:
         a, b = getattr(held, field), getattr(spooled, field)
         assert (a is None) == (b is None), field
@@ -131,3 +135,27 @@ def test_the_parent_holds_no_frame_of_points(monkeypatch):
     renderer.close()
     assert n > 15000
     assert held[False] - held[True] > 0.9 * (76 + 56) * n and held[True] < 60 * n, (held, n)
+
+
+def test_a_spool_that_cannot_be_written_keeps_the_points_in_memory(tmp_path, monkeypatch):
+    """The third batch's write fails (a full disk): the batches written are
+    read back, the frame is held in memory, the image is the same and the
+    render says why."""
+    make, kw = CASES["mirror (secondary points)"]
+    monkeypatch.setattr(render_module, "CAMERA_BATCH_SAMPLES", 200)
+    monkeypatch.setattr(render_module, "SPOOL_POINTS", False)
+    held = _render(make, kw, tmp_path / "held")
+    monkeypatch.setattr(render_module, "SPOOL_POINTS", True)
+    append = point_spool.PointSpool.append
+
+    def failing(self, points):
+        if len(self.fields) == 2:
+            raise OSError(28, "No space left on device")
+        append(self, points)
+    monkeypatch.setattr(point_spool.PointSpool, "append", failing)
+    failed = _render(make, kw, tmp_path / "failed")
+    for field in FIELDS:
+        a, b = getattr(held, field), getattr(failed, field)
+        if a is not None:
+            np.testing.assert_array_equal(a, b, err_msg=field)
+    assert any("held in memory" in w and "No space left" in w for w in failed.warnings), failed.warnings
