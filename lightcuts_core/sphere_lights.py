@@ -214,7 +214,7 @@ def apply_factors(g, wx, wy, wz, dist, cos_l, lights, light_idx, normal=None, li
         dc2 += t
         dc2 += r2
         dc2 += EPS
-        horizon = None if normal is None else _horizon_rows(wx, wy, wz, dist, r, dc2, r2, lights, light_idx,
+        horizon = None if normal is None else _horizon_rows(g, wx, wy, wz, dist, r, dc2, r2, lights, light_idx,
                                                              normal, light_normal, cos_i)
         # soft = d_c^2 / (d_c^2 + r^2)
         r2 += dc2
@@ -240,33 +240,44 @@ def apply_factors(g, wx, wy, wz, dist, cos_l, lights, light_idx, normal=None, li
         g *= spot
 
 
-def _horizon_rows(wx, wy, wz, dist, r, dc2, r2, lights, light_idx, normal, light_normal, cos_i):
-    """(rows (H,), factor (H,) float32) of the pairs whose Soft Falloff
-    sphere straddles x's horizon (|h| < r, h = dot(n_x, c - x) = |y - x|
-    dot(n_x, wi) - r dot(n_x, n_y); r = 0 rows never), or None."""
+def _horizon_rows(g, wx, wy, wz, dist, r, dc2, r2, lights, light_idx, normal, light_normal, cos_i):
+    """(rows (H,), factor (H,) float32) of the lit pairs (g > 0, y above
+    x's horizon) whose Soft Falloff sphere straddles x's horizon (|h| < r,
+    h = dot(n_x, c - x) = |y - x| dot(n_x, wi) - r dot(n_x, n_y); r = 0
+    rows never), or None. The other pairs' value is 0 whatever the factor."""
     if cos_i is None:
         cos_i = wx * normal[:, 0]
         cos_i += wy * normal[:, 1]
         cos_i += wz * normal[:, 2]
-    if light_normal is None:
-        light_normal = np.take(_field(lights, "oriented_normal"), light_idx, axis=0)
-    # h = |y - x| dot(n_x, wi) - r dot(n_x, n_y)
-    q = normal[:, 0] * light_normal[:, 0]
-    q += normal[:, 1] * light_normal[:, 1]
-    q += normal[:, 2] * light_normal[:, 2]
-    q *= r
-    h = dist * cos_i
-    h -= q
-    np.abs(h, out=q)
-    np.less(q, r, out=q)
-    rows = np.flatnonzero(q)
+    # candidates: 0 < dot(n_x, y - x) < 2 r (h >= dot(n_x, y - x) - r), g > 0
+    hy = dist * cos_i
+    cand = hy < r + r
+    cand &= hy > 0
+    cand &= g > 0
+    rows = np.flatnonzero(cand)
     if not rows.size:
         return None
-    d2 = np.take(dc2, rows).astype(np.float64)
-    rr2 = np.take(r2, rows).astype(np.float64)
-    keep = d2 > rr2                                         # (x inside the sphere: no light reaches it)
-    rows = rows[keep]
-    return rows, horizon_factor(np.take(h, rows), d2[keep], rr2[keep]).astype(np.float32)
+    if light_normal is None:
+        ny = np.take(_field(lights, "oriented_normal"), np.take(light_idx, rows), axis=0)
+    else:
+        ny = np.take(light_normal, rows, axis=0)
+    nx = np.take(normal, rows, axis=0)
+    # h = |y - x| dot(n_x, wi) - r dot(n_x, n_y)
+    q = nx[:, 0] * ny[:, 0]
+    q += nx[:, 1] * ny[:, 1]
+    q += nx[:, 2] * ny[:, 2]
+    rr = np.take(r, rows)
+    q *= rr
+    h = np.take(hy, rows)
+    h -= q
+    d2 = np.take(dc2, rows)
+    keep = np.abs(h) < rr
+    keep &= d2 > np.take(r2, rows)                          # (x inside the sphere: no light reaches it)
+    if not keep.all():
+        rows, h, d2, rr = rows[keep], h[keep], d2[keep], rr[keep]
+        if not rows.size:
+            return None
+    return rows, horizon_factor(h, d2, rr * rr).astype(np.float32)
 
 
 SOFT_RAY_MIN = 0.3   # r / |y - x| below which a Soft Falloff light's shadow ray stays on the sphere
