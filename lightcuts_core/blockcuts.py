@@ -26,7 +26,9 @@ With the visibility grid, a node is invisible from a block when it is
 invisible from every grid cell of the block's points (up to BLOCK_CELLS).
 
 Points are processed in Morton (Z) order of their pixel coordinates, so every
-quadtree block is a contiguous run of points; per-point estimates M*G*V of a
+quadtree block is a contiguous run of points (where a normal map's ridges
+spread a window of four blocks' normals, its points are grouped by normal
+instead: _normal_groups); per-point estimates M*G*V of a
 block's cut node live in a pool, block-contiguous, and a quadrant's slice is
 a sub-slice of its parent's. Every point's cut sum (its radiance) is kept up
 to date at each refinement, exactly in float64 (LightForest.intensity64); its luminance is
@@ -240,6 +242,73 @@ def _material_scale(points, idx, rows, single):
     s = np.minimum(s * SCALE_INFLATE, 1)
     s[single] = 1
     return s.astype(np.float32)
+
+
+# A window of four blocks whose shading normals spread wider than this
+# (its normals' bounding cone's half-angle) is grouped by normal (_normal_groups).
+NORMAL_GROUP_DEG = 8.0
+
+
+def _normal_groups(morton, normal, top):
+    """The blocks of a ridged or bumped surface grouped by normal instead
+    of by pixel: (codes (P,) int64 ascending, regroup (P,) the permutation
+    of the points) for points with sorted Morton codes morton (P,) of
+    their pixels and shading normals normal (P,3), blocks of side 2^top.
+
+    A window (the quadtree cell of four blocks, side 2^(top+1)) whose
+    normals' bounding cone (_cone_of) is wider than NORMAL_GROUP_DEG is
+    regrouped: its points are ordered by their normal's offset along the
+    main axis of its normals' spread (the principal axis of their
+    components in the plane normal to the cone's axis), cut in four
+    quarters of that order, each quarter in Morton order; a point's code
+    is the window's followed by its rank in that order (scaled to the
+    window's 4^(top+1) codes), so the quadtree's cells at level top are
+    the quarters -- blocks of a quarter of the window's points whose normals
+    spread a quarter as wide -- and below them runs of a quarter's own
+    Morton order. Other windows keep their codes. A block's bounds are
+    over its points whichever they are (box, cones, albedos), so the
+    grouping changes cuts, not the guarantee.
+
+    Why (docs/PERFORMANCE.md, "Per-hit materials' cost"): a normal map's
+    ridges every few pixels widen every 4x4 block's normal cone to their
+    full tilt, so its bounds are loose and its points' estimates uneven,
+    and the block splits down to pixels; the quarters are as coherent as
+    a flat surface's blocks."""
+    n_points = morton.size
+    shift = 2 * (top + 1)
+    window = morton >> shift
+    w_start = np.flatnonzero(np.r_[True, window[1:] != window[:-1]])
+    counts = np.diff(np.r_[w_start, n_points])
+    axis, cos = _cone_of(normal, w_start)
+    wide = (cos < np.float32(np.cos(np.radians(NORMAL_GROUP_DEG)))) & (counts > 4)
+    if not wide.any():
+        return morton, np.arange(n_points)
+    w_of = np.repeat(np.arange(w_start.size), counts)
+    # the normals' components (x, y) in a frame (t1, t2) normal to the cone's axis
+    a = axis.astype(np.float64)
+    helper = np.where((np.abs(a[:, 0]) < 0.9)[:, None], np.array([1.0, 0, 0]), np.array([0, 1.0, 0]))
+    t1 = np.cross(a, helper)
+    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    t2 = np.cross(a, t1)
+    nn = normal.astype(np.float64)
+    x = np.einsum("ij,ij->i", nn, t1[w_of])
+    y = np.einsum("ij,ij->i", nn, t2[w_of])
+    x -= (np.add.reduceat(x, w_start) / counts)[w_of]
+    y -= (np.add.reduceat(y, w_start) / counts)[w_of]
+    # principal axis at angle theta: tan(2 theta) = 2 Sxy / (Sxx - Syy)
+    theta = 0.5 * np.arctan2(2 * np.add.reduceat(x * y, w_start),
+                             np.add.reduceat(x * x, w_start) - np.add.reduceat(y * y, w_start))
+    key = np.where(wide[w_of], x * np.cos(theta)[w_of] + y * np.sin(theta)[w_of], 0.0)
+    index = np.arange(n_points)
+    by_key = np.lexsort((index, key, w_of))
+    rank = index - np.repeat(w_start, counts)  # (rank of by_key[i] in its window's key order)
+    quarter = np.empty(n_points, np.int64)
+    quarter[by_key] = (rank * 4) // counts[w_of]
+    # (narrow windows: quarter 0, their points stay in Morton order)
+    regroup = np.lexsort((index, np.where(wide[w_of], quarter, 0), w_of))
+    scaled_rank = (rank << shift) // counts[w_of]  # (< 4^(top+1); its top 2 bits = the quarter)
+    codes = np.where(wide[w_of], (window << shift) | scaled_rank, morton[regroup])
+    return codes, regroup
 
 
 def _block_cells(cell, run, n_runs):
@@ -644,8 +713,12 @@ class BlockCuts(CutRefinement):
             top = max(0, int(np.ceil(np.log2(max(self.block_size, 1)))))
             xy = np.asarray(self.pixel_xy, np.int64)
             morton = _morton2(xy[:, 0], xy[:, 1])
-            self.order = order = np.argsort(morton, kind="stable")
-            self.morton = morton = morton[order]
+            order = np.argsort(morton, kind="stable")
+            morton = morton[order]
+            if top > 0:  # (ridged or bumped normals: their blocks grouped by normal)
+                morton, regroup = _normal_groups(morton, self.points.normal[order], top)
+                order = order[regroup]
+            self.order, self.morton = order, morton
             self.pts = pts = self.points.take(order)
             cells = self.visibility.cell_of(pts.position) if self.visibility is not None else None
             self.groups = groups = _Groups(pts, morton, cells)

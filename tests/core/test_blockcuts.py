@@ -192,3 +192,111 @@ def test_textured_block_threshold_follows_the_irradiance(checkered):
     hit = plain.alpha > 0
     assert checker.cut_size[hit].mean() <= 1.02 * plain.cut_size[hit].mean()
     assert checker.block_size[hit].mean() >= 0.99 * plain.block_size[hit].mean()
+
+
+def _ridged_room():
+    """The mixed-lights room (48 x 36) with a ridged tangent-space normal
+    map on every surface (slope 0.4 cos(2 pi 12 u), +-22 degrees, a ridge
+    every 1-3 pixels; UVs = each triangle's plane axes, 5 m per texture), a
+    Diffuse BSDF node of the material's colour, and on the materials with
+    a glossy lobe a Glossy BSDF (GGX) through the same normal map."""
+    from lightcuts_core import shader_nodes as sn
+    from lightcuts_core.textures import ImageTexture
+    scene = testscenes.room_with_mixed_lights(n_omni=60, n_oriented=60, n_sun=8, n_sky=64, width=48, height=36)
+    v = scene.tri_vertices
+    axis = np.argmax(np.abs(np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])), axis=1)
+    keep = np.array([[1, 2], [0, 2], [0, 1]])[axis]
+    uv = np.take_along_axis(v, np.repeat(keep[:, None, :], 3, axis=1), axis=2).astype(np.float32)
+    tangent = np.zeros((v.shape[0], 3, 4), np.float32)
+    tangent[np.arange(v.shape[0]), :, keep[:, 0]] = 1.0
+    tangent[..., 3] = 1.0
+    scene.corner_attributes = {"uv:": uv / np.float32(5), "tangent:": tangent}
+    n = 256
+    u = (np.arange(n) + 0.5) / n
+    slope = np.broadcast_to(0.4 * np.cos(2 * np.pi * 12 * u)[None, :], (n, n))
+    nrm = np.stack([-slope, np.zeros_like(slope), np.ones_like(slope)], -1)
+    nrm /= np.linalg.norm(nrm, axis=-1, keepdims=True)
+    px = np.ones((n, n, 4), np.float32)
+    px[..., :3] = 0.5 + 0.5 * nrm
+    scene.textures = [ImageTexture("ridges", px)]
+    programs = []
+    for colour, specular in zip(scene.mat_diffuse, scene.mat_specular):
+        ops = [sn.Op("attribute", 0, [], {"name": "uv:"}),
+               sn.Op("tex_image", 1, [0], {"texture": 0, "interpolation": "Linear", "extension": "REPEAT"}),
+               sn.Op("normal_map", 2, [[1.0], 1], {"tangent": "tangent:"}),
+               sn.Op("bsdf_diffuse", 3, [[float(c) for c in colour], 2])]
+        if np.max(specular) > 0:
+            ops += [sn.Op("bsdf_glossy", 4, [[float(c) for c in specular], [0.45], 2]),
+                    sn.Op("add_shader", 5, [3, 4])]
+            programs.append(sn.Program(ops, 6, 5, ["uv:", "tangent:"], [0]).to_json())
+        else:
+            programs.append(sn.Program(ops, 4, 3, ["uv:", "tangent:"], [0]).to_json())
+    scene.mat_program = tuple(programs)
+    return scene.validate()
+
+
+@pytest.fixture(scope="module")
+def ridged():
+    renderer = Renderer(_ridged_room())
+    yield renderer, renderer.render(RenderSettings(reference=True, processes=False))
+    renderer.close()
+
+
+def test_normal_mapped_blocks_keep_the_guarantee(ridged, monkeypatch):
+    """Blocks of a ridged surface grouped by normal (blockcuts._normal_groups):
+    every pixel within its cut's bound, and error 0 is the exact reference."""
+    from lightcuts_core import blockcuts as bc
+    renderer, reference = ridged
+    regrouped = []
+    groups = bc._normal_groups
+
+    def spy(morton, normal, top):
+        codes, regroup = groups(morton, normal, top)
+        regrouped.append(int((regroup != np.arange(regroup.size)).sum()))
+        return codes, regroup
+
+    monkeypatch.setattr(bc, "_normal_groups", spy)
+    assert_within_cut_bound(renderer.render(_block("default", max_cut=10 ** 7, processes=False)), reference)
+    exact = renderer.render(_block("default", error=0.0, max_cut=10 ** 7, processes=False))
+    np.testing.assert_allclose(exact.radiance, reference.radiance, rtol=1e-5,
+                               atol=1e-6 * reference.radiance.max())
+    assert min(regrouped) > 0.5 * 48 * 36  # (most points' blocks are by normal)
+
+
+def test_ridged_windows_are_grouped_by_normal():
+    """_normal_groups on two 8x8 windows (blocks of 4x4): a flat one keeps
+    its Morton codes; a ridged one (normals tilted +-22 degrees, a ridge
+    every 2 pixels) is cut in four blocks whose normals spread at most
+    0.4 times as wide as its Morton blocks' do, each in Morton order."""
+    from lightcuts_core import blockcuts as bc
+    y, x = np.divmod(np.arange(128), 8)
+    x = x + 8 * (y >= 8)
+    y = y % 8
+    morton = bc._morton2(x, y)
+    order = np.argsort(morton, kind="stable")
+    morton, x, y = morton[order], x[order], y[order]
+    tilt = np.radians(22.0) * np.sin(2 * np.pi * (x + 0.37 * y) / 2.7)  # a ridge every 2.7 pixels
+    normal = np.stack([np.sin(tilt), np.zeros_like(tilt), np.cos(tilt)], 1).astype(np.float32)
+    normal[x < 8] = [0, 0, 1]                            # the first window flat
+    codes, regroup = bc._normal_groups(morton, normal, 2)
+    assert np.all(np.diff(codes) >= 0)
+    assert sorted(regroup) == list(range(128))
+    np.testing.assert_array_equal(codes[:64], morton[:64])
+    np.testing.assert_array_equal(regroup[:64], np.arange(64))
+    assert np.all(regroup[64:] >= 64)
+
+    def half_angles(n, codes):
+        block = codes >> 4
+        starts = np.flatnonzero(np.r_[True, block[1:] != block[:-1]])
+        _, cos = bc._cone_of(n, starts)
+        return np.degrees(np.arccos(np.minimum(cos, 1)))
+
+    morton_blocks = half_angles(normal[64:], morton[64:])
+    grouped = half_angles(normal[regroup][64:], codes[64:])
+    assert grouped.size == morton_blocks.size == 4
+    assert morton_blocks.min() > 20 and grouped.max() < morton_blocks.min() / 2.5
+    # each group in Morton order of its pixels
+    for g in range(4):
+        rows = regroup[64 + 16 * g: 80 + 16 * g]
+        assert np.all(np.diff(morton[rows]) > 0)
+
