@@ -262,17 +262,27 @@ def test_antialiasing_samples_average_to_the_pixel():
     assert np.abs(aa.radiance - centre.radiance).max() > 0
 
 
-def test_block_cuts_share_cuts_and_split_where_incoherent():
+@pytest.mark.parametrize("by_normal", [True, False])
+def test_block_cuts_share_cuts_and_split_where_incoherent(by_normal, monkeypatch):
     """Blocks keep one cut where coherent (most pixels of a lit room use an
-    8x8 block's cut) and split down to single pixels at shadow boundaries."""
+    8x8 block's cut) and split down to single pixels at shadow boundaries.
+    by_normal False: no window grouped by normal (blockcuts._normal_groups:
+    where a window's normals spread, at the room's edges, its blocks are
+    not squares of pixels), so every block is a square."""
+    from lightcuts_core import blockcuts
+    if not by_normal:
+        monkeypatch.setattr(blockcuts, "NORMAL_GROUP_DEG", 180.0)
     scene = testscenes.room_with_point_lights(1000, 128, 96)
     renderer = Renderer(scene)
-    result = renderer.render(RenderSettings(block_cuts=True, block_size=8, visibility_grid=False))
+    # (in this process: the monkeypatch does not reach worker processes)
+    result = renderer.render(RenderSettings(block_cuts=True, block_size=8, visibility_grid=False, processes=False))
     hit = result.alpha > 0
     sizes = result.block_size[hit]
     assert set(np.unique(sizes)) <= {1.0, 2.0, 4.0, 8.0}
     assert (sizes == 8).mean() > 0.3
     assert (sizes < 8).any()
+    if by_normal:
+        return
     # All pixels of an 8x8 block that kept its cut have the same cut size.
     ys, xs = np.nonzero(hit & (result.block_size == 8))
     key = (ys // 8) * 1000 + xs // 8
