@@ -443,3 +443,45 @@ def node_has_factor(forest, lights) -> np.ndarray | None:
         if np.array_equal(new, flag[inner]):
             return flag
         flag[inner] = new
+
+
+def ray_end_radius(lights, light_idx) -> np.ndarray | None:
+    """(R,) float32: per oriented light light_idx (R,), the radius r of its
+    Soft Falloff sphere (whose shadow rays soft_falloff_rays may end on the
+    disk), 0 for the others; None when no light has Soft Falloff. What
+    decides a shadow ray's end besides the light's own position, normal
+    and the geometry (cut_rows): the visibility grid's cache keys hash it
+    (visgrid.py, visgrid_keys.py)."""
+    ft = factor_table(lights)
+    if ft is None or ft.soft_r is None:
+        return None
+    return np.take(ft.soft_r, np.minimum(np.asarray(light_idx, np.int64), ft.n))
+
+
+def grid_ray_ends(origin, normal, light_idx, lights, direction, tfar, ray_offset, tracer) -> None:
+    """The visibility grid's rays (visgrid._clear_rays) to Soft Falloff
+    spheres' lights end where the render's do (soft_falloff_rays), so that
+    a mark "every ray blocked" is proven for the rays the render would
+    shoot. origin (R,3) the offset ray origins, normal (R,3) the surface's
+    normal on the light's side, light_idx (R,) oriented light indices (-1:
+    another kind, left alone), direction (R,3) and tfar (R,) set in place;
+    tracer: the scene's (all triangles, for cut_rows). Lights facing away
+    from the origin (dot(n_y, x - y) <= 0, never lit in the render) keep
+    the ray to y."""
+    light_idx = np.asarray(light_idx, np.int64)
+    r = ray_end_radius(lights, np.maximum(light_idx, 0))
+    if r is None:
+        return
+    rows = np.flatnonzero((light_idx >= 0) & (r > 0))
+    if not rows.size:
+        return
+    li = light_idx[rows]
+    ny = np.take(_field(lights, "oriented_normal"), li, axis=0)
+    facing = np.einsum("ij,ij->i", ny, np.take(direction, rows, axis=0)) < 0   # dot(n_y, x - y) > 0
+    wi = np.take(direction, rows, axis=0)
+    tf = np.take(tfar, rows)
+    x = np.take(origin, rows, axis=0)
+    soft_falloff_rays(x, None, lights, li, wi, tf, facing, np.float32(ray_offset),
+                      geo_normal=np.take(normal, rows, axis=0), tracer=tracer)
+    direction[rows] = wi
+    tfar[rows] = tf

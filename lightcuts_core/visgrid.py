@@ -116,6 +116,7 @@ import numpy as np
 from . import cache as _cache
 from .cancel import check as check_cancel
 from .shadow import shadow_offset
+from .sphere_lights import grid_ray_ends, ray_end_radius
 
 FORMAT_VERSION = 4          # 4: opaque occluders only; bump when the build changes its result (or the entry's layout)
 CACHE_TAG = f"lightcuts-visgrid-v{FORMAT_VERSION}"
@@ -464,13 +465,44 @@ def occluder_tracer(scene, tracer):
 # --------------------------------------------------------------------------
 # shadow rays from cell samples to node lights
 # --------------------------------------------------------------------------
-def _clear_rays(tracer, x, n, target, is_dir, eps, chunk_rays):
+@dataclasses.dataclass
+class RayEnds:
+    """The render's shadow-ray ends for the grid's rays: scene (its Soft
+    Falloff spheres, sphere_lights.py), light (n_leaves,) int64 the oriented
+    light at each depth-first position (-1: another kind), tracer the
+    scene's (all triangles: sphere_lights.cut_rows)."""
+    scene: object
+    light: np.ndarray
+    tracer: object
+
+    @classmethod
+    def of(cls, scene, forest, layout, tracer) -> "RayEnds | None":
+        """None when no light has Soft Falloff (every ray ends on its light)."""
+        from .scene import LIGHT_KINDS
+        leaf = layout.leaf_node
+        oriented = forest.kind[leaf] == LIGHT_KINDS.index("oriented")
+        light = np.where(oriented, forest.rep[leaf], -1).astype(np.int64)
+        r = ray_end_radius(scene, np.maximum(light, 0))
+        if r is None or not (r[oriented] > 0).any():
+            return None
+        return cls(scene, light, tracer)
+
+    def apply(self, origin, normal, lpos, direction, tfar, eps) -> None:
+        """direction (R,3), tfar (R,) of rays from origin (R,3) (normal (R,3)
+        on the light's side) to the lights at lpos (R,), set in place."""
+        grid_ray_ends(origin, normal, self.light[lpos], self.scene, direction, tfar, eps, self.tracer)
+
+
+def _clear_rays(tracer, x, n, target, is_dir, eps, chunk_rays, ends=None, lpos=None):
     """(R,) bool: True where the ray from surface point x (R,3) towards the
     light target (R,3) is clear. The origin is offset by eps along the
     geometric normal n (R,3) on the light's side,
     o = x + sign(dot(n, y - x)) * eps * n; the ray stops eps short of a
     positional light (tfar = |y - o| - eps); directional rays (is_dir, y the
-    unit direction towards the light) are unbounded. float32 throughout."""
+    unit direction towards the light) are unbounded. ends (RayEnds or None)
+    with lpos (R,) the lights' depth-first positions: the rays to Soft
+    Falloff spheres' lights end where the render's do (on Cycles' disk,
+    sphere_lights.grid_ray_ends). float32 throughout."""
     out = np.empty(x.shape[0], bool)
     eps32 = np.float32(eps)
     for a in range(0, x.shape[0], chunk_rays):
@@ -489,6 +521,8 @@ def _clear_rays(tracer, x, n, target, is_dir, eps, chunk_rays):
         tfar = dist - eps32
         if any_dir:
             tfar = np.where(da, np.float32(1e30), tfar)
+        if ends is not None:
+            ends.apply(origin, (side / eps32)[:, None] * na, lpos[a:b], direction, tfar, eps32)
         blocked = tracer.occluded(origin, direction, tfar)
         # a light (almost) on the surface point counts as seen
         out[a:b] = ~blocked | (tfar <= eps32)
@@ -650,9 +684,11 @@ class VisibilityGrid:
         min_cell_points; seed; chunk_rays."""
         p = _resolve_params(params)
         t0 = time.perf_counter()
+        scene_tracer = tracer
         tracer = occluder_tracer(scene, tracer)     # (only opaque surfaces block the grid's rays)
         rng = np.random.default_rng(p["seed"])
         layout, target, is_dir = _forest_lights(scene, forest)
+        ends = RayEnds.of(scene, forest, layout, scene_tracer)   # (Soft Falloff: the render's ray ends)
         lo, hi = _scene_bounds(scene)
         eps = 1e-4 * max(float(np.linalg.norm(hi - lo)), 1e-3)   # shadow.shadow_offset(scene)
         lo, cell_size, res = _grid_geometry(scene, p)
@@ -728,7 +764,7 @@ class VisibilityGrid:
             pairs_traced += q.size
             vis_q, wit_q, n_rays = _test_pairs(tracer, pts_flat, nrms_flat, cell_off, pc[q], pn[q], layout,
                                                extremes, use_ext, target, is_dir, L_node, eps,
-                                               p["chunk_rays"], rng, cancel)
+                                               p["chunk_rays"], rng, cancel, ends)
             rays += n_rays
             visible = ~need
             visible[q] = vis_q
@@ -776,13 +812,18 @@ class VisibilityGrid:
             "directional_direction", "directional_irradiance")}
         for name in ("rep", "kind", "shared", "other", "leaf", "roots", "bbox_min", "bbox_max"):
             arrays["forest_" + name] = getattr(forest, name)
-        # (not the spheres' fields, sphere_first / sphere_count / sphere_disk
-        # and the rest: the forest is built from the light arrays above
-        # alone (lightforest.py reads none of them) and the grid's rays go to
-        # the same oriented lights; Soft Falloff and a spot's cone only scale
-        # what those rays bring, by factors <= 1 (sphere_lights.py), so a
-        # mark "every ray blocked" holds with or without them:
-        # tests/core/test_sphere_lights.py, a cached grid across the toggle)
+        # The spheres' fields: the forest is built from the light arrays
+        # above alone (lightforest.py reads none of them); a spot's cone and
+        # Soft Falloff's factor only scale what a ray brings, by factors <= 1
+        # (sphere_lights.py), and are left out; but a Soft Falloff sphere's
+        # rays end on Cycles' disk (the render's and the grid's:
+        # RayEnds), whose radius r decides where (with the lights' positions
+        # and normals above, c = y - r n_y, and the triangles: cut_rows), so
+        # each oriented light's r (0: no Soft Falloff) is in the key (a grid
+        # proven for rays to the sphere is not for rays to the disk)
+        ray_r = ray_end_radius(scene, np.arange(scene.oriented_position.shape[0]))
+        if ray_r is not None:               # (none: the key of a scene without Soft Falloff is unchanged)
+            arrays["ray_end_radius"] = ray_r
         arrays["occluders"] = np.packbits(grid_occluders(scene))     # (a material edit rebuilds)
         return _cache.content_key(CACHE_TAG, arrays, p)
 
@@ -1157,7 +1198,7 @@ def _deepest_tested(forest, layout, tested_index):
 
 
 def _test_pairs(tracer, pts_flat, nrms_flat, cell_off, cell, node, layout, extremes, use_ext, target, is_dir,
-                L_node, eps, chunk_rays, rng, cancel=None):
+                L_node, eps, chunk_rays, rng, cancel=None, ends=None):
     """Sampled visibility of pairs cell (P,), node (P,): S_c * L rays each
     (S_c = cell_off[c+1] - cell_off[c] points of the cell, L = L_node[node]
     lights of the node), in rounds of 1, 2, 4, ... rays per still-undecided pair; a pair is
@@ -1194,7 +1235,7 @@ def _test_pairs(tracer, pts_flat, nrms_flat, cell_off, cell, node, layout, extre
             lpos = _sample_positions(layout, extremes, use_ext, node[r_pair], j, lr, rng)
             flat = cell_off[cell[r_pair]] + i
             clear = _clear_rays(tracer, pts_flat[flat], nrms_flat[flat], target[lpos], is_dir[lpos], eps,
-                                max(r_pair.size, 1))
+                                max(r_pair.size, 1), ends, lpos)
             rays += r_pair.size
             hit = np.flatnonzero(clear)
             if hit.size:
@@ -1224,8 +1265,9 @@ def false_invisible_rate(grid: VisibilityGrid, scene, forest, tracer, n_pairs: i
     sampled light: how much of the cells' surface is wrong), rays,
     clear_rays)."""
     rng = np.random.default_rng(seed)
-    tracer = occluder_tracer(scene, tracer)     # (what the render's shadow rays cannot see through)
     layout = ForestLayout.of(forest)
+    ends = RayEnds.of(scene, forest, layout, tracer)    # (Soft Falloff: the render's ray ends)
+    tracer = occluder_tracer(scene, tracer)     # (what the render's shadow rays cannot see through)
     target, is_dir = light_targets(scene, forest, layout)
     eps = float(shadow_offset(scene))
     cell_m, tn_m = np.nonzero(grid.marks)
@@ -1261,7 +1303,7 @@ def false_invisible_rate(grid: VisibilityGrid, scene, forest, tracer, n_pairs: i
     sample = np.repeat(pt_sample.reshape(-1), lights)
     lpos = np.repeat(lp[:, None, :], points, axis=1).reshape(-1)
     clear = _clear_rays(tracer, pos[sample].astype(np.float32), nrm[sample].astype(np.float32), target[lpos],
-                        is_dir[lpos], eps, 1 << 20)
+                        is_dir[lpos], eps, 1 << 20, ends, lpos)
     seeing = clear.reshape(n, points, lights).any(axis=2)              # (pair, point) sees a light
     false_pair = seeing.any(axis=1)
     return dict(checked=int(n), false=int(false_pair.sum()), rate=float(false_pair.mean()) if n else 0.0,

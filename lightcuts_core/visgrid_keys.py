@@ -12,8 +12,10 @@ again, with the same answer, as long as
    triangles clipped to c);
 2. k's lights are unchanged: the node of the new light forest with the
    same set of lights (position, or direction for directional lights, and
-   kind and light set; not intensity, colour, spot cone or size, which
-   only scale what a ray brings: visgrid.VisibilityGrid.cache_key); and
+   kind and light set; not intensity, colour or spot cone, which only
+   scale what a ray brings: visgrid.VisibilityGrid.cache_key; but a Soft
+   Falloff sphere's radius and normals, which move its rays' ends onto
+   Cycles' disk: visgrid.RayEnds, _ray_end_pad); and
 3. the opaque surfaces that the rays can meet are unchanged: every ray
    from c to k's lights lies in the convex hull of c's box and k's box of
    light positions, inside their axis-aligned bounding box, taken here in
@@ -176,6 +178,12 @@ class CellKeys:
         # its depth-first range, plus its kind and light set.
         kind = forest.kind[layout.leaf_node].astype(np.uint32)
         light_h = hash_rows(np.c_[np.ascontiguousarray(target, np.float32).view(np.uint32), kind])
+        # Soft Falloff spheres' lights: their rays end on Cycles' disk of
+        # radius r through c = y - r n_y (visgrid.RayEnds), so r and n_y are
+        # in their h, and their node's box holds the ball |p - c| <= r
+        # (within 2 r of y: pad); the cut test (sphere_lights.cut_rows) sees
+        # the triangles in that ball, inside the shaft (3. above)
+        pad = _ray_end_pad(scene, forest, layout, light_h)
         run = np.zeros((light_h.shape[0] + 1, 2), np.uint64)
         run[1:] = light_h.cumsum(0, dtype=np.uint64)
         start, count = layout.start, layout.count
@@ -187,6 +195,8 @@ class CellKeys:
         directional = forest.kind == 2
         bmin = np.asarray(forest.bbox_min, np.float64)
         bmax = np.asarray(forest.bbox_max, np.float64)
+        if pad is not None:
+            bmin, bmax = bmin - pad[:, None], bmax + pad[:, None]
         node_lo = np.clip(np.floor((bmin - lo) / cell_size), -1, res).astype(np.int64)
         node_hi = np.clip(np.floor((bmax - lo) / cell_size), -1, res).astype(np.int64)
         # (directional: the box of unit directions; a component < 0 reaches
@@ -224,3 +234,32 @@ class CellKeys:
             terms = self.shaft_terms(np.asarray(flat, np.int64)[row], tested[col])
             np.add.at(out, row, terms)
         return out
+
+
+def _ray_end_pad(scene, forest, layout, light_h) -> np.ndarray | None:
+    """(K,) float64 per forest node: 2 r_max, r_max the largest Soft Falloff
+    radius among its oriented lights (their rays' ends lie within 2 r of y),
+    or None when no light has Soft Falloff; light_h (n_leaves, 2) gets, in
+    place, those lights' r and n_y hashed in (the others' h unchanged)."""
+    from .scene import LIGHT_KINDS
+    from .sphere_lights import ray_end_radius
+    leaf = layout.leaf_node
+    oriented = np.flatnonzero(forest.kind[leaf] == LIGHT_KINDS.index("oriented"))
+    if not oriented.size:
+        return None
+    light = forest.rep[leaf[oriented]]
+    r = ray_end_radius(scene, light)
+    if r is None or not (r > 0).any():
+        return None
+    soft = r > 0
+    pos, li = oriented[soft], light[soft]
+    normal = np.ascontiguousarray(scene.oriented_normal[li], np.float32).view(np.uint32)
+    light_h[pos] += hash_rows(np.c_[np.asarray(r[soft], np.float32).view(np.uint32)[:, None], normal])
+    # per node: the max over its lights, bottom-up one tree level at a time
+    node_pad = np.zeros(forest.rep.shape[0], np.float64)
+    leaves = leaf[pos]
+    node_pad[leaves] = 2.0 * r[soft]
+    for level in reversed(layout.levels):
+        inner = level[~forest.leaf[level]]
+        node_pad[inner] = np.maximum(node_pad[forest.shared[inner]], node_pad[forest.other[inner]])
+    return node_pad

@@ -200,14 +200,15 @@ def test_nodes_over_factor_lights_get_no_lower_bound():
     assert not errors.any()
 
 
-def test_cached_visibility_grid_is_valid_across_soft_falloff(tmp_path):
-    """The visibility grid's cache key leaves out sphere_disk / sphere_first /
-    sphere_count: the light forest is built from the light arrays alone
-    and the shadow rays go to the same oriented lights, the factors only
-    scale what those rays bring (visgrid.cache_key). A grid built with Soft
-    Falloff on is found again with it off (and the spheres' ranges
-    dropped), and the render with that cached grid is within its cut's
-    error bound of the exact reference of the toggled scene."""
+def test_cached_visibility_grid_is_not_reused_across_soft_falloff(tmp_path):
+    """A Soft Falloff sphere's shadow rays end on Cycles' disk, the grid's
+    too (visgrid.RayEnds), so a grid built with Soft Falloff on is not
+    proven for the rays of the scene with it off (or the spheres' ranges
+    dropped): its cache key (visgrid.cache_key: each light's ray-end
+    radius) differs, the toggled scene's grid is built again, with the
+    marks and the image of a build in an empty cache (the scene without
+    the ranges, whose rays are the same, reuses it); each render is
+    within its cut's bound of the toggled scene's exact reference."""
     from lightcuts_core.visgrid import VisibilityGrid
     soft = _scene_with_spheres()
     hard = dataclasses.replace(soft, sphere_disk=np.zeros_like(soft.sphere_disk)).validate()
@@ -221,16 +222,68 @@ def test_cached_visibility_grid_is_valid_across_soft_falloff(tmp_path):
         assert not built.from_cache and built.stats["invisible_pairs"] > 0, built.stats
     finally:
         first.close()
+    keys = []
     for other in (hard, plain):
         r = Renderer(other)
         try:
             result = r.render(RenderSettings(error=0.02, **grid))
-            assert r.visibility.from_cache and r.visibility.key == built.key
-            assert np.array_equal(r.visibility.marks, built.marks)
+            keys.append(r.visibility.key)
+            # (without Soft Falloff both scenes' rays end on the lights: the same key, hard's grid reused)
+            assert r.visibility.from_cache == (other is plain) and r.visibility.key != built.key
             reference = r.render(RenderSettings(reference=True))
         finally:
             r.close()
-        assert_within_cut_bound(result, reference, "cached grid across the sphere fields")
+        cold = Renderer(other)
+        try:
+            empty = cold.render(RenderSettings(error=0.02, **dict(grid, visibility_cache_dir=str(tmp_path / "e"))))
+            np.testing.assert_array_equal(cold.visibility.marks, r.visibility.marks)
+        finally:
+            cold.close()
+        np.testing.assert_array_equal(result.radiance, empty.radiance)
+        assert_within_cut_bound(result, reference, "grid across the sphere fields")
+    assert keys[0] == keys[1]
+
+
+def test_grid_rays_to_a_cut_soft_sphere_end_on_the_disk(monkeypatch):
+    """The visibility grid's rays to the lights of a Soft Falloff sphere
+    sunk into the floor (cut: the render's rays end on the disk facing
+    the shaded point at every distance) end on that disk too: a mark
+    "every ray blocked" is then the render's rays' (a ray to the sphere is
+    blocked where the disk's is not: the floor hides the sphere's lower
+    lights, not the disk's points above the floor). Recorded ends inside
+    the ball lie on the disk facing their origin; rays to the sphere would
+    all end on its surface."""
+    from lightcuts_core import visgrid
+    from lightcuts_core.lightforest import LightForest
+    from lightcuts_core.raytrace import Tracer
+    scene = _floor_sphere_scene()
+    ends = []
+    real = visgrid.occluder_tracer
+
+    class Recording:
+        def __init__(self, inner):
+            self.inner = inner
+
+        def occluded(self, origin, direction, tfar, threads=None):
+            ends.append((origin.copy(), origin + direction * tfar[:, None]))
+            return self.inner.occluded(origin, direction, tfar)
+
+    monkeypatch.setattr(visgrid, "occluder_tracer", lambda s, t: Recording(real(s, t)))
+    tracer = Tracer(scene.tri_vertices, threads=1)
+    try:
+        forest = LightForest.build(scene)
+        visgrid.VisibilityGrid.build(scene, forest, tracer, max_depth=4)
+    finally:
+        tracer.close()
+    origin = np.concatenate([o for o, _ in ends]).astype(np.float64)
+    end = np.concatenate([e for _, e in ends]).astype(np.float64)
+    c, r = np.float64([0.8, 0.2, 0.05]), 0.35
+    rc = np.linalg.norm(end - c, axis=1)
+    inside = rc < 0.98 * r
+    assert inside.sum() > 1000, inside.sum()
+    axis = c - origin[inside]
+    axis /= np.linalg.norm(axis, axis=1)[:, None]
+    assert np.abs(np.einsum("ij,ij->i", end[inside] - c, axis)).max() < 2e-3     # on the disk facing the origin
 
 
 @pytest.mark.parametrize("d", [0.45, 0.8, 4.0])

@@ -173,3 +173,44 @@ def test_an_edited_triangle_rebuilds_the_cells_that_hold_it_not_all(tmp_path, mo
                     grid.cell_flat // (res[0] * res[1])], 1)
     holding = grid.cell_flat[np.all((ijk >= t0) & (ijk <= t1), axis=1)]
     assert np.array_equal(holding, [c]) and c in rebuilt
+
+
+def test_soft_falloff_is_in_the_keys_of_the_nodes_of_its_lights():
+    """A Soft Falloff sphere's rays end on Cycles' disk (visgrid.RayEnds):
+    toggling Soft Falloff changes the content hash N(k) of exactly the
+    nodes holding that sphere's lights (the cells marking them are
+    rebuilt, the others reused), and with it on, those nodes' shaft boxes
+    hold the sphere's ball (its disk's points, and the triangles the cut
+    test sees), with it off not."""
+    from lightcuts_core import visgrid
+    from lightcuts_core.lightforest import LightForest
+    from lightcuts_core.visgrid_keys import CellKeys
+    import sys, os
+    sys.path.insert(0, os.path.dirname(__file__))
+    from test_sphere_lights import _floor_sphere_scene
+    soft = _floor_sphere_scene()
+    hard = dataclasses.replace(soft, sphere_disk=np.zeros_like(soft.sphere_disk)).validate()
+    forest = LightForest.build(soft)
+    lo, cell_size, res = visgrid.grid_geometry(soft)
+    occluder = visgrid.grid_occluders(soft)
+    ranges = visgrid._tri_cell_ranges(soft.tri_vertices, lo, cell_size, res)
+    keys = []
+    for scene in (soft, hard):
+        layout, target, _ = visgrid._forest_lights(scene, forest)
+        keys.append(CellKeys.of(scene, forest, layout, target, lo, cell_size, res, occluder, ranges))
+    layout = ForestLayout.of(forest)
+    first, count = int(soft.sphere_first[0]), int(soft.sphere_count[0])
+    oriented = forest.kind == 1
+    light = forest.rep[layout.leaf_node]
+    lights_of = [light[layout.start[k]:layout.start[k] + layout.count[k]] for k in range(forest.rep.shape[0])]
+    holds = np.array([o and bool(((l >= first) & (l < first + count)).any()) for o, l in zip(oriented, lights_of)])
+    assert holds.any() and (~holds).any()
+    changed = np.any(keys[0].node_hash != keys[1].node_hash, axis=1)
+    np.testing.assert_array_equal(changed, holds)
+    # the ball of the sphere, in cells, inside the boxes of its nodes with Soft Falloff
+    c, r = soft.sphere_center[0].astype(np.float64), float(soft.sphere_radius[0])
+    ball_lo = np.clip(np.floor((c - r - lo) / cell_size), -1, res).astype(np.int64)
+    ball_hi = np.clip(np.floor((c + r - lo) / cell_size), -1, res).astype(np.int64)
+    k = np.flatnonzero(holds)
+    assert np.all(keys[0].node_lo[k] <= ball_lo) and np.all(keys[0].node_hi[k] >= ball_hi)
+    assert not (np.all(keys[1].node_lo[k] <= ball_lo, axis=1) & np.all(keys[1].node_hi[k] >= ball_hi, axis=1)).all()
