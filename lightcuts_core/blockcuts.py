@@ -45,7 +45,7 @@ import threading
 import numpy as np
 
 from .bounds import (BOUND_INFLATE, BOX_MARGIN, _cone_frames, emitter_cos_ub_framed, fresnel_dielectric_ub,
-                     fresnel_interval, ggx_d_bound)
+                     distribution_d_bound, fresnel_interval)
 from . import cuts as _cuts
 from .cuts import (CutRefinement, CutResult, CutStats, cut_threshold, error_bounds, floored, gather_mgv,
                    lazy_depth_next, lazy_thresholds, root_entries)
@@ -69,8 +69,9 @@ _G_NFRAME, _G_NCOS, _G_NSIN = slice(6, 15), 15, 16
 _G_MFRAME, _G_MCOS, _G_MSIN = slice(17, 26), 26, 27
 _G_NMIN, _G_NMAX, _G_GLOSSY = 28, 29, 30
 _G_DIFFUSE, _G_SPECULAR = slice(32, 35), slice(35, 38)
-# GGX points (shading.ggx_table): 1 if any, their a2 range
-_G_GGX, _G_AMIN, _G_AMAX = 40, 41, 42
+# GGX points (shading.ggx_table): 1 if any, their a2 range, the bits 1 <<
+# microfacet.DIST_* of their distributions
+_G_GGX, _G_AMIN, _G_AMAX, _G_DIST = 40, 41, 42, 43
 # and the GGX Fresnel bound over a node (bounds.ggx_fresnel_bound): the cone
 # of the points' -wo, the maxima of K (A + 1e-6 (|A| + |B| + |C| + |E|)), K B+,
 # K C+ and K (-E)+ per channel, the points' common eta (0 if they differ)
@@ -187,6 +188,7 @@ class _Groups:
             t[:, _G_AMIN] = np.minimum.reduceat(np.where(gg, gt[:, 0], np.inf), run)
             t[:, _G_AMAX] = np.maximum.reduceat(np.where(gg, gt[:, 0], 0), run)
             t[:, _G_AMIN] = np.where(np.isinf(t[:, _G_AMIN]), 0, t[:, _G_AMIN])
+            t[:, _G_DIST] = np.bitwise_or.reduceat(np.where(gg, 1 << gt[:, 23].astype(np.int64), 0), run)
             # the Fresnel bound's coefficients (K >= 0 folded in)
             kk = np.where(gg, gt[:, 16], 0)[:, None]
             a, b, c, e = gt[:, 2:5], gt[:, 5:8], gt[:, 8:11], gt[:, 11:14]
@@ -401,11 +403,12 @@ def group_upper_bound_mg(kind, rows, bbox_min, bbox_max, node_cone=None, min_d2=
             # with c_lo over the block's cone of -wo; F_d_ub = 1 unless the points share eta
             a_lo = gr[g2, _G_AMIN]
             a_hi = gr[g2, _G_AMAX] + (np.float32(0.5 * widen) if widen > 0 else np.float32(0))
-            d = ggx_d_bound(cos_lobe[g2], a_lo, a_hi)
             gq = np.take(gr, g2, axis=0)
             gs = np.take(glossy, g2)
             cos_back = emitter_cos_ub_framed(-c[gs], h[gs], margin[gs], gq[:, _G_BFRAME].reshape(-1, 3, 3),
                                              gq[:, _G_BCOS], gq[:, _G_BSIN])
+            # (the max of the D bounds of the block's distributions, bounds.distribution_d_bound)
+            d = distribution_d_bound(gq[:, _G_DIST], cos_lobe[g2], cos_back, a_lo, a_hi)
             c_lo, s5, g6 = fresnel_interval(cos_back)
             fd = fresnel_dielectric_ub(c_lo, gq[:, _G_ETA])
             f = gq[:, _G_FA] + gq[:, _G_FB] * s5[:, None]

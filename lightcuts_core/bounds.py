@@ -280,6 +280,94 @@ def ggx_d_bound(cos_lobe_ub, a2_lo, a2_hi=None):
         return u / (np.float32(np.pi) * den * den)
 
 
+def _half_vector_s2(cos_lobe_ub):
+    """ggx_d_bound's lower bound (r,) float32 of sin^2(n, h), shrunk."""
+    s2 = np.float32(0.5) * (1 - np.minimum(cos_lobe_ub, 1))
+    s2 *= GGX_S2_REL
+    s2 -= GGX_S2_ABS
+    return np.maximum(s2, 0, out=s2)
+
+
+def beckmann_d_bound(cos_lobe_ub, a2_lo, a2_hi=None):
+    """Upper bound (r,) float32 of Cycles' Beckmann D(h) (microfacet.d_beckmann)
+    over lights whose direction wi has cos(wi, r) <= cos_lobe_ub, for a2 in
+    [a2_lo, a2_hi] (None: a2_lo).
+
+    As in ggx_d_bound, tan^2(n, h) >= t = s2 / (1 - s2), s2 = (1 -
+    cos_lobe_ub) / 2 (shrunk). With 1 / cos^4 = (1 + tan^2)^2,
+    D = exp(-tan^2 / a) (1 + tan^2)^2 / (pi a) is not monotone: in tan^2 it
+    rises up to 2a - 1 and falls after (d/dt log D = 2 / (1 + t) - 1 / a), so
+    over tan^2 >= t its max is at T(a) = max(t, 2a - 1) (a > 1/2: the peak is
+    off the normal). g(a) = D(T(a), a) rises up to a = t and falls after
+    while 2a - 1 <= t, and is 4 a exp(1/a - 2) / pi beyond a = (1 + t) / 2
+    (falling below a = 1, rising above): its max over [a2_lo, a2_hi] is at
+    one of a2_lo, a2_hi, t or (1 + t) / 2 clamped to the range. Evaluated
+    in float64, rounded up by 1e-5 and 1e-30 (eval_mg's float32 exp, its
+    denormals where the tail underflows; t is already shrunk)."""
+    s2 = _half_vector_s2(cos_lobe_ub).astype(np.float64)
+    t = s2 / np.maximum(1 - s2, 1e-30)
+    lo = np.asarray(a2_lo, np.float64)
+    hi = lo if a2_hi is None else np.asarray(a2_hi, np.float64)
+    best = np.zeros(t.shape)
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore", under="ignore"):
+        for a in (lo, hi, np.clip(t, lo, hi), np.clip((1 + t) * 0.5, lo, hi)):
+            tt = np.maximum(t, 2 * a - 1)
+            d = np.exp(-tt / a) * (1 + tt) * (1 + tt) / (np.pi * a)
+            best = np.fmax(best, d)
+    return (best * (1 + 1e-5) + 1e-30).astype(np.float32)
+
+
+def ashikhmin_shirley_d_bound(cos_lobe_ub, cos_back_ub, a2_lo, a2_hi=None):
+    """Upper bound (r,) float32 of an Ashikhmin-Shirley lobe's M / F
+    (microfacet.ashikhmin_shirley_mg, light cosine included) over lights
+    whose direction wi has cos(wi, r) <= cos_lobe_ub and cos(-wo, wi) <=
+    cos_back_ub, for a2 in [a2_lo, a2_hi] (None: a2_lo).
+
+    M / F = cos_i norm (n.h)^n pump <= norm (n.h)^n / max(wi.h, 1e-6): with
+    pump = 1 / max(1e-6, (wi.h) m), m = max(cos_i, cos_o) >= cos_i, cos_i pump
+    <= 1 / (wi.h) (also where the 1e-6 clamps, wi.h clamped >= 1e-6). Then
+    (n.h)^2 <= 1 - s2 (ggx_d_bound's s2), wi.h >= c_lo (fresnel_interval,
+    from cos_back_ub), and for n in [n(a2_hi), n(a2_lo)], n(a) = 2 / a - 2
+    >= 0 (microfacet.ashikhmin_shirley_exponent):
+        M / F <= (n_max + 1) / (8 pi) (1 - s2)^(n_min / 2) / max(c_lo, 1e-6)."""
+    from .microfacet import ashikhmin_shirley_exponent
+    s2 = _half_vector_s2(cos_lobe_ub)
+    c_lo, _, _ = fresnel_interval(cos_back_ub)
+    lo = np.asarray(a2_lo, np.float32)
+    hi = lo if a2_hi is None else np.asarray(a2_hi, np.float32)
+    n_max = ashikhmin_shirley_exponent(lo).astype(np.float32)
+    n_min = ashikhmin_shirley_exponent(hi).astype(np.float32)
+    lobe = np.exp(np.float32(0.5) * n_min * np.log1p(-s2))        # (1 - s2)^(n_min / 2)
+    out = (n_max + 1) * np.float32(1 / (8 * np.pi)) * lobe / np.maximum(c_lo, np.float32(1e-6))
+    return out * np.float32(1 + 1e-5)
+
+
+def distribution_d_bound(kinds, cos_lobe_ub, cos_back_ub, a2_lo, a2_hi=None):
+    """Upper bound (r,) float32 of the D factor of M <= F K D (shading.ggx_table's
+    K) of every distribution whose bit 1 << microfacet.DIST_* is set in
+    kinds (r,) int: ggx_d_bound, beckmann_d_bound, ashikhmin_shirley_d_bound
+    (their max where several are set: a block's points). cos_back_ub (r,)
+    is read for Ashikhmin-Shirley rows only."""
+    from .microfacet import DIST_ASHIKHMIN_SHIRLEY, DIST_BECKMANN, DIST_GGX
+    kinds = np.asarray(kinds).astype(np.int64)
+    if not (kinds & ~(1 << DIST_GGX)).any():
+        return ggx_d_bound(cos_lobe_ub, a2_lo, a2_hi)
+    out = np.zeros(np.shape(cos_lobe_ub), np.float32)
+    for code, fn in ((DIST_GGX, ggx_d_bound), (DIST_BECKMANN, beckmann_d_bound),
+                     (DIST_ASHIKHMIN_SHIRLEY, None)):
+        r = np.flatnonzero(kinds & (1 << code))
+        if r.size == 0:
+            continue
+        lo = np.take(a2_lo, r)
+        hi = None if a2_hi is None else np.take(a2_hi, r)
+        if fn is None:
+            d = ashikhmin_shirley_d_bound(np.take(cos_lobe_ub, r), np.take(cos_back_ub, r), lo, hi)
+        else:
+            d = fn(np.take(cos_lobe_ub, r), lo, hi)
+        out[r] = np.fmax(out[r], d)
+    return out
+
+
 # The dielectric Fresnel F_d(c, eta) decreases in c on [0, 1] for eta in
 # [1, GGX_FD_MONOTONE_ETA] (checked on a fine grid: it stops being monotone
 # near eta 3.7, and below eta 0.26); outside that range ggx_fresnel_bound
@@ -378,13 +466,21 @@ def _glossy_lobe(points, rows, gi, c2, s, m2, widen=0.0):
     # trick about -wo); not multiplied by the receiver cosine (it is in D G2 already)
     t = np.take(ggx_table(points), rows, axis=0)
     a2 = np.ascontiguousarray(t[:, 0])
-    d = ggx_d_bound(cos_lobe, a2, a2 + np.float32(0.5 * widen) if widen > 0 else None)
-    d *= t[:, 16]
-    lobe[gsel] = 0
-    d[~gsel] = 0
+    a2_hi = a2 + np.float32(0.5 * widen) if widen > 0 else None
     gg = np.flatnonzero(gsel)
     sel = [np.take(v, gg) for v in c2g], [np.take(v, gg) for v in sg], np.take(m2g, gg)
     cos_back = _cos_ub_cols(_frame_cols(np.take(points.frame_back, np.take(rows, gg), axis=0)), *sel)
+    dist = t[:, 23]
+    if dist.any():
+        # (Beckmann and Ashikhmin-Shirley rows: their D bound, distribution_d_bound)
+        d = np.zeros(rows.shape[0], np.float32)
+        d[gg] = distribution_d_bound(1 << np.take(dist, gg).astype(np.int64), np.take(cos_lobe, gg), cos_back,
+                                     np.take(a2, gg), None if a2_hi is None else np.take(a2_hi, gg))
+    else:
+        d = ggx_d_bound(cos_lobe, a2, a2_hi)
+    d *= t[:, 16]
+    lobe[gsel] = 0
+    d[~gsel] = 0
     spec[gg] = ggx_fresnel_bound(np.take(t, gg, axis=0), cos_back)
     return lobe, d, spec
 

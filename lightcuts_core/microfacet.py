@@ -49,7 +49,12 @@ import numpy as np
 INV_PI = 1.0 / math.pi
 
 # A (P,) GGX lobe is rendered; rows of ShadingPoints.ggx (see shading.py)
-GGX_COLUMNS = 14  # a2, eta, A (3), B (3), C (3), E (3)
+GGX_COLUMNS = 15  # a2, eta, A (3), B (3), C (3), E (3), distribution
+# The lobe's microfacet distribution (column DIST_COLUMN of a lobe row; rows
+# of 14 columns are GGX): Cycles 5.0.1's Glossy BSDF menu and the Metallic
+# BSDF's (the functions at the end of this module).
+DIST_COLUMN = 14
+DIST_GGX, DIST_BECKMANN, DIST_ASHIKHMIN_SHIRLEY = 0, 1, 2
 
 
 def fresnel_dielectric(c, eta):
@@ -379,3 +384,197 @@ def reflection_pdf(a2, cos_o, cos_h):
     d = np.where(ch > 0, a2 / (math.pi * (1.0 + (a2 - 1.0) * ch * ch) ** 2), 0.0)
     co = np.maximum(np.asarray(cos_o, np.float64), 1e-7)
     return d / (4.0 * co * (1.0 + lambda_ggx(a2, co)))
+
+
+# ---------------------------------------------------------------------------
+# Beckmann and Ashikhmin-Shirley lobes (the Glossy BSDF's distribution menu,
+# the Metallic BSDF's Beckmann) as Cycles 5.0.1 evaluates them: kernel/
+# closure/bsdf_microfacet.h (bsdf_D, bsdf_lambda of MicrofacetType::BECKMANN;
+# its eval and VNDF pdf) and bsdf_ashikhmin_shirley.h (Ashikhmin & Shirley
+# 2000). Neither gets an energy compensation (svm/closure.h: only Multiscatter
+# GGX calls the preserve-energy set-up). A lobe row's DIST_COLUMN says which
+# (lobe_distribution); rows keep GGX's Fresnel columns.
+# ---------------------------------------------------------------------------
+def lobe_distribution(ggx: np.ndarray) -> np.ndarray:
+    """(P,) int8 the distribution codes (DIST_GGX, DIST_BECKMANN,
+    DIST_ASHIKHMIN_SHIRLEY) of lobe rows ggx (P,14|15); rows of 14 columns
+    are GGX."""
+    g = np.asarray(ggx)
+    if g.ndim != 2 or g.shape[1] <= DIST_COLUMN:
+        return np.zeros(g.shape[0], np.int8)
+    return np.rint(g[:, DIST_COLUMN]).astype(np.int8)
+
+
+# Cycles' Beckmann Lambda is the rational approximation of Heitz 2014 (below
+# eq. 69; Walter et al. 2007 eq. 27 for G1): with a = 1 / (alpha tan theta),
+# Lambda = (1 - 1.259 a + 0.396 a^2) / (3.535 a + 2.181 a^2) for a < 1.6, else
+# 0. The numerator has both roots in [1.548, 1.632], so Lambda dips to about
+# -6.2e-5 near a = 1.59: the bounds use BECKMANN_LAMBDA_MIN below that minimum
+# (G2 = 1 / (1 + Lambda_o + Lambda_i) <= 1 / (1 + Lambda_o + BECKMANN_LAMBDA_MIN)).
+BECKMANN_LAMBDA_MIN = -1e-4
+
+
+def lambda_beckmann(a2, cos):
+    """Smith's Lambda of Beckmann as Cycles approximates it (above):
+    x = a2 tan^2 = a2 (1/cos^2 - 1); 0 where x < 0.39 (a >= 1.6), else
+    ((0.396 a - 1.259) a + 1) / ((2.181 a + 3.535) a), a = 1 / sqrt(x).
+    In the arrays' float type."""
+    cos = np.asarray(cos)
+    t2 = np.maximum(1.0 / np.maximum(cos * cos, 1e-30) - 1.0, 0.0)
+    x = np.asarray(a2) * t2
+    a = 1.0 / np.sqrt(np.maximum(x, 0.39))
+    lam = ((0.396 * a - 1.259) * a + 1.0) / ((2.181 * a + 3.535) * a)
+    return np.where(x < 0.39, 0.0, lam).astype(lam.dtype)
+
+
+def d_beckmann(a2, cos_h):
+    """Cycles' Beckmann D(h) of cos_h = n.h (cos^2 clamped to 1):
+    D = exp(-tan^2 / a2) / (pi a2 cos^4), tan^2 = (1 - cos^2) / cos^2."""
+    c2 = np.minimum(np.asarray(cos_h) ** 2, 1.0)
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+        d = np.exp(-(1.0 - c2) / (c2 * a2)) / (math.pi * a2 * c2 * c2)
+    return np.where(c2 > 0, d, 0.0)
+
+
+def beckmann_mg(a2, nh, s2, hh, cos_i, lam_o):
+    """(R,) the Beckmann lobe's M / F (light cosine included) without the
+    1 / (4 n.wo) factor: D(h) G2, from H = wi + wo unnormalised (nh = n.H,
+    s2 = |n x H|^2, hh = |H|^2: tan^2 = s2 / nh^2, cos^4 = nh^4 / hh^2),
+
+        D  = exp(-s2 / (a2 nh^2)) hh^2 / (pi a2 nh^4)
+        G2 = 1 / (1 + Lambda(wo) + Lambda(wi))        (lambda_beckmann)
+
+    cos_i > 0, nh > 0 (the caller masks the others); lam_o (R,) Lambda(wo)."""
+    nh2 = nh * nh
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+        d = np.exp(-s2 / (a2 * nh2)) * (hh * hh) / (np.float32(math.pi) * a2 * nh2 * nh2)
+    g2 = 1 / (1 + lam_o + lambda_beckmann(a2, cos_i))
+    return np.where(nh > 0, d * g2, 0).astype(np.float32)
+
+
+def ashikhmin_shirley_exponent(a2):
+    """Cycles' bsdf_ashikhmin_shirley_roughness_to_exponent(alpha) =
+    2 / alpha^2 - 2 of a2 = alpha^2 (its set-up clamps alpha to [1e-4, 1],
+    a2 to [1e-8, 1]; widened a2 above 1 give n = 0)."""
+    return 2 / np.clip(a2, 1e-8, 1) - 2
+
+
+def ashikhmin_shirley_mg(a2, sin2_h, c, cos_i, cos_o):
+    """(R,) the Ashikhmin-Shirley lobe's M / F (light cosine included) as
+    Cycles evaluates it, with its clamps (cos_i, cos_o >= 1e-6, wi.h >= 1e-6):
+
+        n    = 2 / a2 - 2,   norm = (n + 1) / (8 pi)
+        pump = 1 / max(1e-6, (wi.h) max(cos_i, cos_o))
+        M    = cos_i norm (n.h)^n pump
+
+    0 where cos_i <= 0, cos_o <= 0 or a2 <= 1e-8 (alpha <= 1e-4: Cycles'
+    singular lobe). sin2_h = sin^2(n, h), c = wi.h (R,): (n.h)^n =
+    exp(n/2 log(1 - sin^2)), exact near the peak where n reaches 10^5 (a
+    power of a float32 cosine would be off by percents there)."""
+    n = ashikhmin_shirley_exponent(a2)
+    ci = np.maximum(cos_i, 1e-6)
+    co = np.maximum(cos_o, 1e-6)
+    hi = np.maximum(np.abs(c), 1e-6)
+    pump = 1 / np.maximum(hi * np.maximum(ci, co), 1e-6)
+    with np.errstate(divide="ignore", under="ignore"):
+        lobe = np.exp(0.5 * n * np.log1p(-np.clip(sin2_h, 0, 1)))
+    m = ci * (n + 1) * np.float32(1 / (8 * math.pi)) * lobe * pump
+    return np.where((cos_i > 0) & (cos_o > 0) & (a2 > 1e-8), m, 0).astype(np.float32)
+
+
+def sample_beckmann(a2, u1, u2):
+    """(R,3) float64 half vectors (local frame, z the normal) distributed as
+    D(h) cos(theta_h) of a Beckmann lobe (plain D sampling, Walter et al.
+    2007 eq. 28-29): tan^2 theta = -a2 log(1 - u2), phi = 2 pi u1."""
+    t2 = -np.asarray(a2, np.float64) * np.log1p(-np.asarray(u2, np.float64))
+    ch = 1 / np.sqrt(1 + t2)
+    sh = np.sqrt(t2) * ch
+    phi = 2 * math.pi * np.asarray(u1, np.float64)
+    return np.stack([sh * np.cos(phi), sh * np.sin(phi), ch], axis=1)
+
+
+def sample_ashikhmin_shirley(a2, u1, u2):
+    """(R,3) float64 half vectors of density (n + 1) / (2 pi) cos^n(theta_h)
+    (Cycles' isotropic Ashikhmin-Shirley sampling): cos theta = u2^(1 / (n +
+    1)), phi = 2 pi u1."""
+    n = ashikhmin_shirley_exponent(np.asarray(a2, np.float64))
+    ch = np.power(np.asarray(u2, np.float64), 1 / (n + 1))
+    sh = np.sqrt(np.clip(1 - ch * ch, 0, 1))
+    phi = 2 * math.pi * np.asarray(u1, np.float64)
+    return np.stack([sh * np.cos(phi), sh * np.sin(phi), ch], axis=1)
+
+
+def sample_lobe(wo_local, a2, dist, u1, u2):
+    """(R,3) float64 half vectors of R lobes of distribution codes dist (R,)
+    seen from wo_local (R,3): GGX by its visible normals (sample_vndf),
+    Beckmann by D cos (sample_beckmann), Ashikhmin-Shirley as Cycles
+    (sample_ashikhmin_shirley); lobe_reflection_weight gives each its weight."""
+    a2 = np.asarray(a2, np.float64)
+    dist = np.asarray(dist)
+    u1, u2 = np.asarray(u1, np.float64), np.asarray(u2, np.float64)
+    if not dist.any():
+        return sample_vndf(wo_local, np.sqrt(a2), u1, u2)
+    h = np.empty((a2.shape[0], 3))
+    for code, fn in ((DIST_GGX, None), (DIST_BECKMANN, sample_beckmann),
+                     (DIST_ASHIKHMIN_SHIRLEY, sample_ashikhmin_shirley)):
+        r = np.flatnonzero(dist == code)
+        if r.size:
+            h[r] = (sample_vndf(np.asarray(wo_local)[r], np.sqrt(a2[r]), u1[r], u2[r]) if fn is None
+                    else fn(a2[r], u1[r], u2[r]))
+    return h
+
+
+def lobe_reflection_weight(a2, dist, cos_o, cos_i, c, cos_h, f):
+    """(R,3) the weight f cos_i / pdf of a reflection sampled by sample_lobe
+    (c = wo.h = wi.h, cos_h = n.h; 0 where cos_i <= 0 or c <= 0):
+
+        GGX               F G2 / G1(wo)                      (reflection_weight)
+        Beckmann          F G2 (wo.h) / (n.wo n.h)           (pdf = D cos_h / (4 wo.h))
+        Ashikhmin-Shirley F cos_i / max(cos_i, cos_o)        (Cycles' eval / pdf = cos_i pump wi.h)
+
+    f (R,3) the Fresnel factor F(wi.h)."""
+    a2 = np.asarray(a2, np.float64)
+    dist = np.asarray(dist)
+    cos_o, cos_i, c, cos_h = (np.asarray(x, np.float64) for x in (cos_o, cos_i, c, cos_h))
+    w = reflection_weight(a2, cos_o, cos_i, f)
+    if not dist.any():
+        return w
+    ok = (cos_i > 0) & (c > 0)
+    b = np.flatnonzero(dist == DIST_BECKMANN)
+    if b.size:
+        co = np.maximum(cos_o[b], 1e-7)
+        g2 = 1 / (1 + lambda_beckmann(a2[b], co) + lambda_beckmann(a2[b], np.where(ok[b], cos_i[b], 1.0)))
+        s = np.where(ok[b], g2 * c[b] / (co * np.maximum(cos_h[b], 1e-12)), 0.0)
+        w[b] = np.asarray(f, np.float64)[b] * s[:, None]
+    s_ = np.flatnonzero(dist == DIST_ASHIKHMIN_SHIRLEY)
+    if s_.size:
+        ci, co, hi = (np.maximum(x[s_], 1e-6) for x in (cos_i, cos_o, np.abs(c)))
+        # eval / pdf = cos_i pump (wi.h), pump = 1 / max(1e-6, (wi.h) max(cos_i, cos_o))
+        s = np.where(ok[s_], ci * hi / np.maximum(hi * np.maximum(ci, co), 1e-6), 0.0)
+        w[s_] = np.asarray(f, np.float64)[s_] * s[:, None]
+    return w
+
+
+def lobe_reflection_pdf(a2, dist, cos_o, cos_h, c):
+    """(R,) float64 Cycles' pdf of a reflection direction of each lobe (its
+    eval's pdf, the MIS and Filter Glossy value, whatever sample_lobe draws
+    with): GGX reflection_pdf; Beckmann its visible normals' G1(wo) D(h) /
+    (4 n.wo) (Cycles samples Beckmann's VNDF); Ashikhmin-Shirley norm
+    (n.h)^n / max(wi.h, 1e-6), norm = (n + 1) / (8 pi). c = wi.h."""
+    a2 = np.asarray(a2, np.float64)
+    dist = np.asarray(dist)
+    cos_o, cos_h, c = (np.asarray(x, np.float64) for x in (cos_o, cos_h, c))
+    pdf = reflection_pdf(a2, cos_o, cos_h)
+    if not dist.any():
+        return pdf
+    b = np.flatnonzero(dist == DIST_BECKMANN)
+    if b.size:
+        co = np.maximum(cos_o[b], 1e-7)
+        d = np.where(cos_h[b] > 0, d_beckmann(a2[b], cos_h[b]), 0.0)
+        pdf[b] = d / (4.0 * co * (1.0 + lambda_beckmann(a2[b], co)))
+    s = np.flatnonzero(dist == DIST_ASHIKHMIN_SHIRLEY)
+    if s.size:
+        n = ashikhmin_shirley_exponent(a2[s])
+        lobe = np.power(np.maximum(cos_h[s], 1e-6), n)
+        pdf[s] = (n + 1) / (8 * math.pi) * lobe / np.maximum(np.abs(c[s]), 1e-6)
+    return pdf

@@ -29,6 +29,7 @@ import threading
 
 import numpy as np
 
+from .microfacet import GGX_COLUMNS
 from .shading import ShadingPoints
 
 _OPTIONAL = ("smooth_normal", "object", "ggx")
@@ -140,7 +141,7 @@ class PointSpool:
             if name == "smooth_normal":
                 return self._read(batch, "normal", local)
             n = len(np.arange(self.starts[batch], self.starts[batch + 1])[local])
-            return np.full(n, -1, np.int32) if name == "object" else np.zeros((n, 14), np.float32)
+            return np.full(n, -1, np.int32) if name == "object" else np.zeros((n, GGX_COLUMNS), np.float32)
         if isinstance(local, slice):
             lo, hi, _ = local.indices(self.starts[batch + 1] - self.starts[batch])
             return self._rows(batch, name, lo, max(lo, hi))
@@ -175,7 +176,7 @@ class PointSpool:
 
         def field(name):
             if not pieces[name]:
-                shape = {"exponent": (0,), "object": (0,), "ggx": (0, 14)}.get(name, (0, 3))
+                shape = {"exponent": (0,), "object": (0,), "ggx": (0, GGX_COLUMNS)}.get(name, (0, 3))
                 return np.zeros(shape, np.int32 if name == "object" else np.float32)
             out = pieces[name][0] if len(pieces[name]) == 1 else np.concatenate(pieces[name])
             return out if back is None else out[back]

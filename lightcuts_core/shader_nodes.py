@@ -157,7 +157,10 @@ class Bundle:
     the closures' normals weighted by their luminance weight; ggx_a, ggx_b,
     ggx_c the GGX lobes' Fresnel coefficients (microfacet.py, their weights
     and multiscatter compensation folded in; ``specular`` holds their sum),
-    eta_w/eta_sum (P,) the lobes' dielectric IOR weighted by ggx_c."""
+    eta_w/eta_sum (P,) the lobes' dielectric IOR weighted by ggx_c;
+    beckmann_w, ashikhmin_w (P,) the part of rough_w of Beckmann and
+    Ashikhmin-Shirley lobes (the rest is GGX; resolve gives the point's one
+    lobe the distribution of the largest part)."""
 
     diffuse: np.ndarray
     specular: np.ndarray
@@ -182,13 +185,15 @@ class Bundle:
     rough_transmission: np.ndarray
     trough_sum: np.ndarray
     trough_w: np.ndarray
+    beckmann_w: np.ndarray
+    ashikhmin_w: np.ndarray
 
     @staticmethod
     def zeros(n: int) -> "Bundle":
         z3 = lambda: np.zeros((n, 3), np.float32)  # noqa: E731
         z1 = lambda: np.zeros(n, np.float32)  # noqa: E731
         return Bundle(z3(), z3(), z3(), z3(), z3(), z3(), z1(), z1(), z1(), z1(), z3(), z3(), z3(), z3(), z3(),
-                      z1(), z1(), z3(), z1(), z1())
+                      z1(), z1(), z3(), z1(), z1(), z1(), z1())
 
     def scaled(self, w: np.ndarray) -> "Bundle":
         w = np.asarray(w, np.float32)
@@ -200,10 +205,17 @@ class Bundle:
     def __add__(self, other: "Bundle") -> "Bundle":
         return Bundle(*(getattr(self, f.name) + getattr(other, f.name) for f in dataclasses.fields(self)))
 
-    def add_ggx(self, a, b, c, roughness, eta, normal, e=None) -> None:
+    def add_ggx(self, a, b, c, roughness, eta, normal, e=None, distribution=microfacet.DIST_GGX) -> None:
         """A GGX lobe of Fresnel A + B (1-c)^5 + C F_d(c, eta) - E c (1-c)^6
-        (each (P,3))."""
+        (each (P,3)); distribution microfacet.DIST_* (its D and Smith G: a
+        Beckmann or Ashikhmin-Shirley lobe with the same Fresnel columns)."""
         a, b, c = (np.asarray(x, np.float32) for x in (a, b, c))
+        if distribution != microfacet.DIST_GGX:
+            w = np.maximum((np.maximum(a, 0) + np.maximum(b, 0) + np.maximum(c, 0)) @ LUMINANCE, 0)
+            if distribution == microfacet.DIST_BECKMANN:
+                self.beckmann_w = self.beckmann_w + w
+            else:
+                self.ashikhmin_w = self.ashikhmin_w + w
         self.ggx_a = self.ggx_a + a
         self.ggx_b = self.ggx_b + b
         self.ggx_c = self.ggx_c + c
@@ -324,7 +336,7 @@ def resolve(bundle: Bundle, shading_normal: np.ndarray) -> Terms:
     is_ggx = (bundle.specular.max(axis=1) > 0) & (
         (np.abs(bundle.ggx_a) + np.abs(bundle.ggx_b) + np.abs(bundle.ggx_c)).max(axis=1) > 0)
     if is_ggx.any():
-        ggx = np.zeros((alpha.shape[0], 14), np.float32)
+        ggx = np.zeros((alpha.shape[0], microfacet.GGX_COLUMNS), np.float32)
         # a2 = alpha^2 = roughness^4 (a floor keeps the lobe finite: smoother is a mirror, surface.py)
         ggx[:, 0] = np.where(is_ggx, np.maximum(np.asarray(rough, np.float64) ** 4, 1e-12), 0)
         ggx[:, 1] = np.where(bundle.eta_w > 0, bundle.eta_sum / np.maximum(bundle.eta_w, 1e-30), 1.5)
@@ -332,6 +344,13 @@ def resolve(bundle: Bundle, shading_normal: np.ndarray) -> Terms:
         ggx[:, 5:8] = bundle.ggx_b * cover
         ggx[:, 8:11] = bundle.ggx_c * cover
         ggx[:, 11:14] = bundle.ggx_e * cover
+        # the distribution of the largest part of the lobes' weight (Bundle)
+        w_ggx = bundle.rough_w - bundle.beckmann_w - bundle.ashikhmin_w
+        dist = np.where((bundle.beckmann_w > w_ggx) & (bundle.beckmann_w >= bundle.ashikhmin_w),
+                        microfacet.DIST_BECKMANN,
+                        np.where(bundle.ashikhmin_w > np.maximum(w_ggx, bundle.beckmann_w),
+                                 microfacet.DIST_ASHIKHMIN_SHIRLEY, microfacet.DIST_GGX))
+        ggx[:, microfacet.DIST_COLUMN] = dist
         ggx[~is_ggx, 2:] = 0
         # the GGX rows' rho_s is their Fresnel bound (not clipped to 1: the
         # multiscatter weight may exceed it)
@@ -1049,7 +1068,9 @@ def _bsdf_glossy(ctx, args, p):
     K (Cycles' bsdf_microfacet_setup_fresnel_constant, F_ss = K); params
     "schlick" (Metallic BSDF, F82): the F82-tint Fresnel of F0 = K and the
     edge tint (the Principled metal's). Params "multiscatter" (default True,
-    Blender's Multiscatter GGX): the lobe times its multiscatter weight."""
+    Blender's Multiscatter GGX): the lobe times its multiscatter weight;
+    "distribution" "BECKMANN" or "ASHIKHMIN_SHIRLEY" (default GGX): the
+    lobe's D and Smith G (microfacet.DIST_*), the Fresnel columns as GGX's."""
     n = ctx.n
     k = np.clip(_v(args[0], n), 0, None)
     rough = np.clip(_f(args[1], n), 0, 1)
@@ -1069,8 +1090,15 @@ def _bsdf_glossy(ctx, args, p):
     if p.get("multiscatter", True):
         mu = np.clip(np.abs(np.einsum("ij,ij->i", normal, ctx.incoming)), 0, 1)
         w = microfacet.multiscatter_weight(rough, mu, fss)
-    b.add_ggx(w * k, w * (1 - k) if schlick else zero, zero, rough, np.full(n, 1.5), normal, w * e82)
+    dist = _DISTRIBUTIONS.get(p.get("distribution", "GGX"), microfacet.DIST_GGX)
+    b.add_ggx(w * k, w * (1 - k) if schlick else zero, zero, rough, np.full(n, 1.5), normal, w * e82,
+              distribution=dist)
     return b,
+
+
+# bsdf_glossy's "distribution" param -> microfacet.DIST_*
+_DISTRIBUTIONS = {"GGX": microfacet.DIST_GGX, "BECKMANN": microfacet.DIST_BECKMANN,
+                  "ASHIKHMIN_SHIRLEY": microfacet.DIST_ASHIKHMIN_SHIRLEY}
 
 
 @_op("emission", 1)

@@ -464,29 +464,44 @@ GGX_MIN_COS_O = np.float32(1e-4)
 
 def ggx_table(points: "ShadingPoints") -> np.ndarray:
     """(P,24) float32 per point, cached on the batch: [a2, eta, A (3), B (3),
-    C (3), E (3), n.wo, Lambda(wo), K = 1 / (4 n.wo (1 + Lambda(wo))), wo (3),
-    n (3), 0] of
+    C (3), E (3), n.wo, Lambda(wo), K, wo (3), n (3), distribution] of
     its GGX lobe (microfacet.py; zeros where the lobe is not GGX, K = 0
     where n.wo < GGX_MIN_COS_O). eval_mg and the bounds read the same
-    per-point values."""
+    per-point values. The distribution (microfacet.DIST_*) sets Lambda and
+    the bounds' factor K (M <= F K D_ub, bounds._glossy_lobe):
+        GGX               K = 1 / (4 n.wo (1 + Lambda(wo)))
+        Beckmann          K = 1 / (4 n.wo (1 + Lambda(wo) + BECKMANN_LAMBDA_MIN))
+        Ashikhmin-Shirley K = 1, Lambda 0 (bounds.ashikhmin_shirley_d_bound)"""
     cached = getattr(points, "_ggx_t", None)
     if cached is not None and cached.shape[0] == points.normal.shape[0]:
         return cached
+    from .microfacet import (BECKMANN_LAMBDA_MIN, DIST_ASHIKHMIN_SHIRLEY, DIST_BECKMANN, lambda_beckmann,
+                             lobe_distribution)
     n = points.normal.shape[0]
     t = np.zeros((n, 24), np.float32)
     rows = np.flatnonzero(points.ggx_lobe)
     if rows.size:
         g = points.ggx[rows]
-        t[rows, 0:14] = g
+        t[rows, 0:14] = g[:, 0:14]
+        dist = lobe_distribution(g)
         cos_o = _dot(points.normal[rows], points.wo[rows])
-        lam = (0.5 * (np.sqrt(1 + g[:, 0].astype(np.float64)
-                              * np.maximum(1 / np.maximum(cos_o.astype(np.float64) ** 2, 1e-30) - 1, 0)) - 1))
+        a2, co = g[:, 0].astype(np.float64), cos_o.astype(np.float64)
+        lam = (0.5 * (np.sqrt(1 + a2 * np.maximum(1 / np.maximum(co ** 2, 1e-30) - 1, 0)) - 1))
+        ok = cos_o >= GGX_MIN_COS_O
+        k = 0.25 / (np.maximum(cos_o, GGX_MIN_COS_O) * (1 + lam))
+        if dist.any():
+            beck = dist == DIST_BECKMANN
+            lam = np.where(beck, lambda_beckmann(a2, co), lam)
+            k = np.where(beck, 0.25 / (np.maximum(co, GGX_MIN_COS_O) * (1 + lam + BECKMANN_LAMBDA_MIN)), k)
+            ash = dist == DIST_ASHIKHMIN_SHIRLEY
+            lam = np.where(ash, 0, lam)
+            k = np.where(ash, 1, k)
         t[rows, 14] = cos_o
         t[rows, 15] = lam
-        ok = cos_o >= GGX_MIN_COS_O
-        t[rows, 16] = np.where(ok, 0.25 / (np.maximum(cos_o, GGX_MIN_COS_O) * (1 + lam)), 0)
+        t[rows, 16] = np.where(ok, k, 0)
         t[rows, 17:20] = points.wo[rows]
         t[rows, 20:23] = points.normal[rows]
+        t[rows, 23] = dist
     points._ggx_t = t
     return t
 
@@ -531,8 +546,28 @@ def ggx_mg(t: np.ndarray, n: np.ndarray, wo: np.ndarray, wx, wy, wz, cos_i, a2=N
     f = fresnel(c, t[:, 1], t[:, 2:5], t[:, 5:8], t[:, 8:11], t[:, 11:14])
     # M = F D G2 / (4 n.wo)
     scalar = d * g2 * np.float32(0.25) / np.maximum(t[:, 14], GGX_MIN_COS_O)
+    if t[:, 23].any():
+        _other_distributions(scalar, t, a2, nh, s2, hh, c, ci, lit)
     scalar *= lit
     return scale_rows(f.astype(np.float32), scalar.astype(np.float32))
+
+
+def _other_distributions(scalar, t, a2, nh, s2, hh, c, cos_i, lit):
+    """ggx_mg's scalar M / F (R,) of the Beckmann and Ashikhmin-Shirley rows
+    (t[:, 23], microfacet.DIST_*), in place: Beckmann D G2 / (4 n.wo)
+    (microfacet.beckmann_mg), Ashikhmin-Shirley microfacet.ashikhmin_shirley_mg
+    (sin^2(n, h) = s2 / |H|^2, c = wi.h); rows not ``lit`` are zeroed by the caller."""
+    from .microfacet import DIST_ASHIKHMIN_SHIRLEY, DIST_BECKMANN, ashikhmin_shirley_mg, beckmann_mg
+    dist = t[:, 23]
+    b = np.flatnonzero(dist == DIST_BECKMANN)
+    if b.size:
+        scalar[b] = beckmann_mg(np.take(a2, b), np.take(nh, b), np.take(s2, b), np.take(hh, b),
+                                np.take(cos_i, b), t[b, 15]) * np.float32(0.25) / np.maximum(t[b, 14], GGX_MIN_COS_O)
+    s = np.flatnonzero(dist == DIST_ASHIKHMIN_SHIRLEY)
+    if s.size:
+        hs = np.take(hh, s)
+        sin2_h = np.take(s2, s) / np.where(np.take(lit, s), hs, ONE)
+        scalar[s] = ashikhmin_shirley_mg(np.take(a2, s), sin2_h, np.take(c, s), np.take(cos_i, s), t[s, 14])
 
 
 def bump_table(points: "ShadingPoints") -> np.ndarray:

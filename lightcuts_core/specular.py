@@ -104,6 +104,7 @@ import dataclasses
 import numpy as np
 
 from .envmap import background_radiance
+from .microfacet import GGX_COLUMNS
 from .light_shapes import sphere_radiance, sun_radiance
 from .scene import AREA_CAMERA, AREA_GLOSSY, AREA_TRANSMISSION
 from .shading import ShadingPoints, luminance
@@ -326,7 +327,7 @@ def _concat_points(parts: list) -> ShadingPoints:
         obj = np.concatenate([np.full(len(p), -1, np.int32) if p.object is None else p.object for p in parts])
     ggx = None
     if any(p.ggx is not None for p in parts):
-        ggx = np.concatenate([np.zeros((len(p), 14), np.float32) if p.ggx is None else p.ggx for p in parts])
+        ggx = np.concatenate([np.zeros((len(p), GGX_COLUMNS), np.float32) if p.ggx is None else p.ggx for p in parts])
     return ShadingPoints(*(np.concatenate([getattr(p, n) for p in parts]) for n in names), smooth_normal=smooth,
                          object=obj, ggx=ggx)
 
@@ -772,7 +773,8 @@ def _glossy_rays(rows, split, path, d, n, ng, ggx, coverage, n_samples, others=N
     coverage (H,3) beta alpha; path (H,) uint64 the path ids (the random
     numbers); others: _other_closures of the hits (None: the GGX lobe alone).
     Returns (rows (R,) of the rays' hits, j (R,) each ray's index
-    among its point's, their weights (R,3) coverage F G2 / G1(wo) / N, directions (R,3),
+    among its point's, their weights (R,3) coverage f cos / pdf / N (F G2 / G1(wo) for GGX; the lobe's
+    distribution, microfacet.sample_lobe / lobe_reflection_weight), directions (R,3),
     pdf (R,) Cycles' mixture pdf of each direction (Filter Glossy's
     min_ray_pdf)); rays whose
     direction is below the shading or the geometric normal are dropped, the
@@ -782,10 +784,10 @@ def _glossy_rays(rows, split, path, d, n, ng, ggx, coverage, n_samples, others=N
     The mixture pdf (Cycles' MIS over a point's closures, the sum of their
     pdfs weighted by their sample weights over the sum of those weights):
         pdf = alpha (s_g pdf_g + s_d cos_i / pi) / (alpha (s_g + s_d + s_s) + 1 - alpha)
-    pdf_g the GGX lobe's (microfacet.reflection_pdf), s_g = mean F(n.wo) its
+    pdf_g the lobe's (microfacet.lobe_reflection_pdf), s_g = mean F(n.wo) its
     sample weight (Cycles' albedo estimate of the lobe), s_d, s_s the diffuse
     and singular closures' (_other_closures)."""
-    from .microfacet import fresnel, reflection_pdf, reflection_weight, sample_vndf
+    from .microfacet import fresnel, lobe_distribution, lobe_reflection_pdf, lobe_reflection_weight, sample_lobe
     from .shading import GGX_MIN_COS_O, orthonormal_basis
     out_rows, out_j, out_w, out_d, out_pdf = [], [], [], [], []
     for later in (False, True):   # a path's first glossy bounce (N rays), the later ones (one)
@@ -803,15 +805,16 @@ def _glossy_rays(rows, split, path, d, n, ng, ggx, coverage, n_samples, others=N
         local = np.stack([(wo * t).sum(1), (wo * bt).sum(1), np.maximum(cos_o, 1e-7)], axis=1)
         lobe = ggx[r].astype(np.float64)
         a2 = lobe[:, 0]
-        h = sample_vndf(local, np.sqrt(a2), u1, u2)           # alpha = sqrt(a2)
+        dist = lobe_distribution(lobe)                             # (the lobe's distribution: its sampling)
+        h = sample_lobe(local, a2, dist, u1, u2)
         hw = h[:, :1] * t + h[:, 1:2] * bt + h[:, 2:3] * nn      # world space
         c = (wo * hw).sum(1)
         wi = 2 * c[:, None] * hw - wo                              # wi = 2 (wo.h) h - wo
         cos_i = (wi * nn).sum(1)
         f = fresnel(np.clip(c, 0, 1).astype(np.float32), lobe[:, 1].astype(np.float32),
                     *(lobe[:, j:j + 3].astype(np.float32) for j in (2, 5, 8, 11)))
-        w = reflection_weight(a2, cos_o, cos_i, f)
-        pdf = reflection_pdf(a2, cos_o, h[:, 2])                   # the lobe's
+        w = lobe_reflection_weight(a2, dist, cos_o, cos_i, c, h[:, 2], f)
+        pdf = lobe_reflection_pdf(a2, dist, cos_o, h[:, 2], c)    # the lobe's (Cycles')
         if others is not None:
             s_d, s_s, cover = (o[r] for o in others)
             s_g = fresnel(np.clip(cos_o, 0, 1).astype(np.float32), lobe[:, 1].astype(np.float32),

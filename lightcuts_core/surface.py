@@ -227,7 +227,7 @@ def evaluate_surface(scene, hit: SurfaceHit) -> SurfaceSample:
             getattr(sample, name)[rows] = getattr(terms, name)
         if terms.ggx is not None:
             if sample.ggx is None:
-                sample.ggx = np.zeros((len(hit), 14), np.float32)
+                sample.ggx = np.zeros((len(hit), terms.ggx.shape[1]), np.float32)
             sample.ggx[rows] = terms.ggx
         if terms.rough_transmission is not None:
             if sample.rough_transmission is None:

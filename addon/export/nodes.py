@@ -175,14 +175,16 @@ def _linked(socket):
 
 
 _VALUE_TYPES = {'VALUE', 'INT', 'BOOLEAN'}
-# Glossy / Metallic BSDF distribution -> the GGX lobe with its multiscatter
+# Glossy / Metallic BSDF distribution -> the lobe with its multiscatter
 # weight (True) or single-scattering (False). Cycles 5.0.1 renders Beckmann
 # and Ashikhmin-Shirley as their own single-scattering lobes (kernel/svm/
-# closure.h: only Multiscatter GGX gets the energy compensation); the engine
-# has no such lobe and renders a single-scattering GGX lobe of their
-# roughness, named in a warning: closer to Cycles than Multiscatter GGX but
-# far from it (tools/bench/bench_glossy_distribution.py, docs/MATERIALS.md).
+# closure.h: only Multiscatter GGX gets the energy compensation), and so does
+# the engine (lightcuts_core/microfacet.py; tools/bench/bench_glossy_distribution.py,
+# docs/MATERIALS.md). The benchmark sets these to compare the mappings.
 MULTISCATTER = {"MULTI_GGX": True, "GGX": False, "BECKMANN": False, "ASHIKHMIN_SHIRLEY": False}
+# The distributions with a lobe of their own (the "distribution" param of
+# shader_nodes' bsdf_glossy); the others are GGX lobes.
+OWN_LOBE = ("BECKMANN", "ASHIKHMIN_SHIRLEY")
 
 
 class ProgramBuilder:
@@ -358,17 +360,21 @@ class ProgramBuilder:
 
     _n_ShaderNodeBsdfGlossy = _n_ShaderNodeBsdfAnisotropic
 
-    def _distribution(self, node, **params):
-        """The GGX lobe's params: Blender's Multiscatter GGX (the default)
-        or single-scattering GGX; other distributions render as a GGX lobe
-        of their roughness (named), with or without the multiscatter weight
-        as MULTISCATTER says."""
+    def _distribution(self, node, metallic=False, **params):
+        """The lobe's params: Blender's Multiscatter GGX (the default) or
+        single-scattering GGX, Beckmann or Ashikhmin-Shirley (their own
+        single-scattering lobes, as Cycles 5.0.1: svm/closure.h); the
+        multiscatter weight as MULTISCATTER says. The Metallic BSDF (metallic)
+        has Beckmann or GGX lobes (Cycles: any other distribution is GGX).
+        Another distribution renders as Multiscatter GGX, named."""
         dist = getattr(node, "distribution", "MULTI_GGX")
         multi = MULTISCATTER.get(dist, True)
-        if dist not in ("MULTI_GGX", "GGX"):
+        known = ("MULTI_GGX", "GGX", *OWN_LOBE)
+        if dist not in known:
             self.problems.append(f"distribution '{dist}' of {node.name} is not supported (rendered as "
                                  f"{'Multiscatter GGX' if multi else 'single-scattering GGX'} of its roughness)")
-        return {"multiscatter": multi, **params}
+        own = dist == "BECKMANN" if metallic else dist in OWN_LOBE
+        return {"multiscatter": multi, **({"distribution": dist} if own else {}), **params}
 
     def _n_ShaderNodeBsdfMetallic(self, node, sock, name, feeds):
         fresnel = getattr(node, "fresnel_type", "F82")
@@ -378,7 +384,7 @@ class ProgramBuilder:
         return self.emit("bsdf_glossy", [self.input(node, "Base Color", 'vector'),
                                          self.input(node, "Roughness", 'float'), self._normal_in(node),
                                          self.input(node, "Edge Tint", 'vector')],
-                         self._distribution(node, schlick=True))
+                         self._distribution(node, metallic=True, schlick=True))
 
     def _n_ShaderNodeEmission(self, node, sock, name, feeds):
         return self.emit("emission", [self.input(node, "Color", 'vector'), self.input(node, "Strength", 'float')])

@@ -191,10 +191,11 @@ def test_mix_and_add_shader_weights(addon):
 @pytest.mark.parametrize("distribution, multiscatter", [("MULTI_GGX", True), ("GGX", False), ("BECKMANN", False),
                                                       ("ASHIKHMIN_SHIRLEY", False)])
 def test_glossy_distribution_lobe(addon, distribution, multiscatter):
-    """A Glossy BSDF renders as Cycles' GGX lobe of its distribution:
+    """A Glossy BSDF renders as Cycles' lobe of its distribution:
     Multiscatter GGX with its multiscatter weight, GGX without; Beckmann and
-    Ashikhmin-Shirley (no lobe of their own) as single-scattering GGX, as
-    Cycles renders them without energy compensation, named in a warning."""
+    Ashikhmin-Shirley their own lobes (microfacet.DIST_*), single-scattering
+    as Cycles renders them (no energy compensation); none named in a warning."""
+    from lightcuts_core import microfacet as mf, shader_nodes as sn
     mat, nt, out = _material(f"Gloss{distribution}")
     glossy = _node(nt, 'ShaderNodeBsdfGlossy', Color=(0.5, 0.5, 0.5, 1.0), Roughness=0.6)
     glossy.distribution = distribution
@@ -207,11 +208,33 @@ def test_glossy_distribution_lobe(addon, distribution, multiscatter):
         assert np.all(info.specular > 0.5 * 1.01)
     else:
         np.testing.assert_allclose(info.specular, 0.5, rtol=1e-6)
-    named = [w for w in warnings if distribution in w]
-    if distribution in ("MULTI_GGX", "GGX"):
-        assert not named, warnings
-    else:
-        assert any(f"'{mat.name}'" in w and glossy.name in w and "single-scattering GGX" in w for w in named), warnings
+    assert not [w for w in warnings if "distribution" in w], warnings
+    # the program's lobe carries the distribution
+    z = np.array([[0.0, 0.0, 1.0]], np.float32)
+    terms = sn.evaluate(info.program, sn.Context(1, z, z, z, z, None, lambda name: None))
+    code = {"BECKMANN": mf.DIST_BECKMANN, "ASHIKHMIN_SHIRLEY": mf.DIST_ASHIKHMIN_SHIRLEY}.get(distribution, mf.DIST_GGX)
+    assert terms.ggx is not None and terms.ggx[0, 0] == pytest.approx(0.6 ** 4, rel=1e-5)
+    assert mf.lobe_distribution(terms.ggx)[0] == code
+
+
+@pytest.mark.parametrize("distribution, code", [("BECKMANN", 1), ("GGX", 0), ("MULTI_GGX", 0)])
+def test_metallic_distribution_lobe(addon, distribution, code):
+    """The Metallic BSDF's distribution menu (Beckmann, GGX, Multiscatter
+    GGX): Beckmann its own lobe with the F82-tint Fresnel (Cycles 5.0.1
+    svm/closure.h: bsdf_microfacet_beckmann_setup then the F82 set-up, no
+    energy compensation), not named in a warning."""
+    from lightcuts_core import microfacet as mf, shader_nodes as sn
+    mat, nt, out = _material(f"Metal{distribution}")
+    node = _node(nt, 'ShaderNodeBsdfMetallic', **{"Base Color": (0.6, 0.5, 0.4, 1.0), "Roughness": 0.4})
+    node.distribution = distribution
+    nt.links.new(node.outputs[0], out.inputs["Surface"])
+    info, warnings = _convert(mat)
+    assert not [w for w in warnings if "distribution" in w], warnings
+    z = np.array([[0.0, 0.0, 1.0]], np.float32)
+    terms = sn.evaluate(info.program, sn.Context(1, z, z, z, z, None, lambda name: None))
+    assert mf.lobe_distribution(terms.ggx)[0] == code
+    if distribution != "MULTI_GGX":   # F0 = the base colour head-on (A), B = 1 - F0
+        np.testing.assert_allclose(terms.ggx[0, 2:5], [0.6, 0.5, 0.4], rtol=1e-5)
 
 
 @pytest.mark.parametrize("distribution", ["MULTI_GGX", "GGX"])
