@@ -482,17 +482,6 @@ def ashikhmin_shirley_mg(a2, sin2_h, c, cos_i, cos_o):
     return np.where((cos_i > 0) & (cos_o > 0) & (a2 > 1e-8), m, 0).astype(np.float32)
 
 
-def sample_beckmann(a2, u1, u2):
-    """(R,3) float64 half vectors (local frame, z the normal) distributed as
-    D(h) cos(theta_h) of a Beckmann lobe (plain D sampling, Walter et al.
-    2007 eq. 28-29): tan^2 theta = -a2 log(1 - u2), phi = 2 pi u1."""
-    t2 = -np.asarray(a2, np.float64) * np.log1p(-np.asarray(u2, np.float64))
-    ch = 1 / np.sqrt(1 + t2)
-    sh = np.sqrt(t2) * ch
-    phi = 2 * math.pi * np.asarray(u1, np.float64)
-    return np.stack([sh * np.cos(phi), sh * np.sin(phi), ch], axis=1)
-
-
 def sample_ashikhmin_shirley(a2, u1, u2):
     """(R,3) float64 half vectors of density (n + 1) / (2 pi) cos^n(theta_h)
     (Cycles' isotropic Ashikhmin-Shirley sampling): cos theta = u2^(1 / (n +
@@ -506,21 +495,24 @@ def sample_ashikhmin_shirley(a2, u1, u2):
 
 def sample_lobe(wo_local, a2, dist, u1, u2):
     """(R,3) float64 half vectors of R lobes of distribution codes dist (R,)
-    seen from wo_local (R,3): GGX by its visible normals (sample_vndf),
-    Beckmann by D cos (sample_beckmann), Ashikhmin-Shirley as Cycles
-    (sample_ashikhmin_shirley); lobe_reflection_weight gives each its weight."""
+    seen from wo_local (R,3): GGX and Beckmann by their visible normals
+    (sample_vndf, sample_beckmann_vndf, as Cycles), Ashikhmin-Shirley as
+    Cycles (sample_ashikhmin_shirley); lobe_reflection_weight gives each its
+    weight."""
     a2 = np.asarray(a2, np.float64)
     dist = np.asarray(dist)
     u1, u2 = np.asarray(u1, np.float64), np.asarray(u2, np.float64)
     if not dist.any():
         return sample_vndf(wo_local, np.sqrt(a2), u1, u2)
     h = np.empty((a2.shape[0], 3))
-    for code, fn in ((DIST_GGX, None), (DIST_BECKMANN, sample_beckmann),
-                     (DIST_ASHIKHMIN_SHIRLEY, sample_ashikhmin_shirley)):
+    wo_local = np.asarray(wo_local)
+    for code, fn in ((DIST_GGX, sample_vndf), (DIST_BECKMANN, sample_beckmann_vndf)):
         r = np.flatnonzero(dist == code)
         if r.size:
-            h[r] = (sample_vndf(np.asarray(wo_local)[r], np.sqrt(a2[r]), u1[r], u2[r]) if fn is None
-                    else fn(a2[r], u1[r], u2[r]))
+            h[r] = fn(wo_local[r], np.sqrt(a2[r]), u1[r], u2[r])
+    r = np.flatnonzero(dist == DIST_ASHIKHMIN_SHIRLEY)
+    if r.size:
+        h[r] = sample_ashikhmin_shirley(a2[r], u1[r], u2[r])
     return h
 
 
@@ -529,7 +521,8 @@ def lobe_reflection_weight(a2, dist, cos_o, cos_i, c, cos_h, f):
     (c = wo.h = wi.h, cos_h = n.h; 0 where cos_i <= 0 or c <= 0):
 
         GGX               F G2 / G1(wo)                      (reflection_weight)
-        Beckmann          F G2 (wo.h) / (n.wo n.h)           (pdf = D cos_h / (4 wo.h))
+        Beckmann          F G2 (1 + Lambda_exact(wo))        (the visible normals' density is
+                          G1_exact(wo) (wo.h) D / n.wo; G2 with Cycles' approximate Lambda)
         Ashikhmin-Shirley F cos_i / max(cos_i, cos_o)        (Cycles' eval / pdf = cos_i pump wi.h)
 
     f (R,3) the Fresnel factor F(wi.h)."""
@@ -544,7 +537,7 @@ def lobe_reflection_weight(a2, dist, cos_o, cos_i, c, cos_h, f):
     if b.size:
         co = np.maximum(cos_o[b], 1e-7)
         g2 = 1 / (1 + lambda_beckmann(a2[b], co) + lambda_beckmann(a2[b], np.where(ok[b], cos_i[b], 1.0)))
-        s = np.where(ok[b], g2 * c[b] / (co * np.maximum(cos_h[b], 1e-12)), 0.0)
+        s = np.where(ok[b], g2 * (1 + lambda_beckmann_exact(a2[b], co)), 0.0)
         w[b] = np.asarray(f, np.float64)[b] * s[:, None]
     s_ = np.flatnonzero(dist == DIST_ASHIKHMIN_SHIRLEY)
     if s_.size:
@@ -578,3 +571,113 @@ def lobe_reflection_pdf(a2, dist, cos_o, cos_h, c):
         lobe = np.power(np.maximum(cos_h[s], 1e-6), n)
         pdf[s] = (n + 1) / (8 * math.pi) * lobe / np.maximum(np.abs(c[s]), 1e-6)
     return pdf
+
+
+# ---------------------------------------------------------------------------
+# Beckmann's visible normals (the glossy rays of a Beckmann lobe)
+# ---------------------------------------------------------------------------
+def _erfc(x):
+    """erfc(x) of float64 arrays: Numerical Recipes' Chebyshev fit (Press et
+    al. 2007, erfcc: fractional error < 1.2e-7 everywhere)."""
+    x = np.asarray(x, np.float64)
+    z = np.abs(x)
+    t = 1 / (1 + 0.5 * z)
+    poly = -0.82215223 + t * 0.17087277
+    for c in (1.48851587, -1.13520398, 0.27886807, -0.18628806, 0.09678418, 0.37409196, 1.00002368, -1.26551223):
+        poly = c + t * poly
+    with np.errstate(under="ignore"):
+        r = t * np.exp(-z * z + poly)
+    return np.where(x >= 0, r, 2 - r)
+
+
+def _erfinv(y):
+    """erfinv(y) of float64 arrays in (-1, 1): Giles 2010's approximation
+    refined by two Newton steps on erfc (|y| clamped below 1 - 1e-15)."""
+    y = np.clip(np.asarray(y, np.float64), -1 + 1e-15, 1 - 1e-15)
+    w = -np.log((1 - y) * (1 + y))
+    wa = w - 2.5
+    pa = 2.81022636e-08
+    for c in (3.43273939e-07, -3.5233877e-06, -4.39150654e-06, 0.00021858087, -0.00125372503, -0.00417768164,
+              0.246640727, 1.50140941):
+        pa = c + pa * wa
+    wb = np.sqrt(w) - 3
+    pb = -0.000200214257
+    for c in (0.000100950558, 0.00134934322, -0.00367342844, 0.00573950773, -0.0076224613, 0.00943887047,
+              1.00167406, 2.83297682):
+        pb = c + pb * wb
+    x = np.abs(np.where(w < 5, pa, pb) * y)
+    q = 1 - np.abs(y)                                  # erfc(x) = 1 - |y|
+    for _ in range(2):
+        # x -= (erf(x) - |y|) / erf'(x) = ((1 - |y|) - erfc(x)) / (2 / sqrt(pi) exp(-x^2))
+        with np.errstate(over="ignore"):
+            x = x - (q - _erfc(x)) * (0.5 * math.sqrt(math.pi)) * np.exp(x * x)
+    return np.copysign(x, y)
+
+
+def lambda_beckmann_exact(a2, cos):
+    """Smith's Lambda of Beckmann, exact (Heitz 2014 eq. 72): with a =
+    cos / (alpha sin), Lambda = (exp(-a^2) / (a sqrt(pi)) - erfc(a)) / 2;
+    the normalisation of the visible normals sample_beckmann_vndf draws."""
+    cos = np.clip(np.asarray(cos, np.float64), 1e-7, 1.0)
+    sin = np.sqrt(np.maximum(1 - cos * cos, 1e-30))
+    a = cos / (np.sqrt(np.asarray(a2, np.float64)) * sin)
+    with np.errstate(under="ignore"):
+        lam = 0.5 * (np.exp(-a * a) / (a * math.sqrt(math.pi)) - _erfc(a))
+    return np.maximum(lam, 0.0)
+
+
+def sample_beckmann_vndf(wo_local, alpha, u1, u2):
+    """(R,3) float64 half vectors (local frame, z the normal) distributed as
+    the visible normals of an isotropic Beckmann lobe of width alpha (R,)
+    seen from wo_local (R,3), from uniform u1, u2 (R,) in [0, 1): Heitz &
+    d'Eon 2014's stretched sampling with Jakob 2014's slope inversion, as
+    Cycles' microfacet_beckmann_sample_vndf (its Newton steps with a
+    bisection fallback, here in float64 to 1e-12):
+
+        v = normalise(alpha wo_x, alpha wo_y, wo_z), theta its angle, K = tan theta / sqrt(pi)
+        slope_x: the root b of 1 + b + K exp(-erfinv(b)^2) = u1 (1 + erf(cot theta) + K exp(-cot^2 theta))
+                 on [-1, erf(cot theta)], slope_x = erfinv(b); slope_y = erfinv(2 u2 - 1)
+        (normal incidence: r = sqrt(-log(1 - u1)), phi = 2 pi u2)
+        h = normalise(-alpha (R_phi slope)_x, -alpha (R_phi slope)_y, 1)"""
+    al = np.asarray(alpha, np.float64)
+    u1, u2 = np.asarray(u1, np.float64), np.asarray(u2, np.float64)
+    v = np.asarray(wo_local, np.float64) * np.stack([al, al, np.ones_like(al)], axis=1)
+    v /= np.maximum(np.linalg.norm(v, axis=1, keepdims=True), 1e-30)
+    cos_t = np.clip(v[:, 2], 1e-7, 1.0)
+    sin_t = np.sqrt(np.maximum(1 - cos_t * cos_t, 0.0))
+    flat = sin_t > 1e-7
+    cos_p = np.where(flat, v[:, 0] / np.where(flat, sin_t, 1), 1.0)
+    sin_p = np.where(flat, v[:, 1] / np.where(flat, sin_t, 1), 0.0)
+    tan_t = sin_t / cos_t
+    cot_t = cos_t / np.maximum(sin_t, 1e-30)
+    erf_a = 1 - _erfc(cot_t)
+    with np.errstate(under="ignore"):
+        exp_a2 = np.exp(-cot_t * cot_t)
+    k = tan_t / math.sqrt(math.pi)
+    y_approx = u1 * (1 + erf_a + k * (1 - erf_a * erf_a))
+    y_exact = u1 * (1 + erf_a + k * exp_a2)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        b = np.where(k > 0, (0.5 - np.sqrt(np.maximum(k * (k - y_approx + 1) + 0.25, 0))) / np.where(k > 0, k, 1),
+                     y_approx - 1)
+    lo, hi = np.full(b.shape, -1.0), erf_a.copy()
+    b = np.clip(b, lo, hi)
+    for _ in range(16):
+        x = _erfinv(b)
+        f = 1 + b + k * np.exp(-x * x) - y_exact               # increasing in b on [-1, erf(cot)]
+        lo = np.where(f < 0, b, lo)
+        hi = np.where(f >= 0, b, hi)
+        step = b - f / np.maximum(1 - x * tan_t, 1e-12)        # df/db = 1 - x tan theta
+        b = np.where((step > lo) & (step < hi), step, 0.5 * (lo + hi))
+    sx = _erfinv(b)
+    sy = _erfinv(2 * u2 - 1)
+    head_on = cos_t >= 0.99999
+    r = np.sqrt(-np.log1p(-u1))
+    phi = 2 * math.pi * u2
+    sx = np.where(head_on, r * np.cos(phi), sx)
+    sy = np.where(head_on, r * np.sin(phi), sy)
+    cos_p = np.where(head_on, 1.0, cos_p)
+    sin_p = np.where(head_on, 0.0, sin_p)
+    rx = cos_p * sx - sin_p * sy
+    ry = sin_p * sx + cos_p * sy
+    h = np.stack([-al * rx, -al * ry, np.ones_like(al)], axis=1)
+    return h / np.linalg.norm(h, axis=1, keepdims=True)

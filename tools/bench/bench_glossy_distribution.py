@@ -13,9 +13,11 @@ light; direct light plus specular and glossy bounces, no diffuse bounce)
 with the floor's distribution and roughness set to each value, rendered by
 Cycles (--samples, pixel-centre sampling, cached in --ref-dir) and by the
 Lightcuts engine (spp 1, --glossy-samples) with the export's two mappings of
-a distribution (addon/export/nodes.MULTISCATTER): "multi" (the GGX lobe
-times its multiscatter weight, Multiscatter GGX as Cycles renders it) and
-"single" (the single-scattering GGX lobe). Prints per (roughness,
+a distribution (addon/export/nodes.MULTISCATTER): "multi" (the lobe of the
+distribution times GGX's multiscatter weight, Multiscatter GGX as Cycles
+renders it) and "single" (the single-scattering lobe: GGX, or Beckmann and
+Ashikhmin-Shirley's own lobes, microfacet.py; as Cycles renders all but
+Multiscatter GGX). Prints per (roughness,
 distribution, mapping) the mean relative luminance error and bias over the
 pixels above 1% of the mean, and over the floor's pixels (below the wall's
 foot in the image: the rows under the horizon of the scene's camera, found
