@@ -47,8 +47,8 @@ Per closure (Cycles 5.0, intern/cycles/kernel/svm/closure.h):
 - Diffuse BSDF: ``rho_d += Color`` (roughness / Oren-Nayar ignored).
   Glossy BSDF: a GGX lobe of constant Fresnel Color; Metallic BSDF: of
   F82-tint Fresnel (Base Color, Edge Tint); Multiscatter GGX or GGX as the
-  node's distribution (Beckmann and Ashikhmin-Shirley render as
-  single-scattering GGX, named: nodes.MULTISCATTER).
+  node's distribution, Beckmann and Ashikhmin-Shirley (Metallic: Beckmann)
+  their own single-scattering lobes (nodes._distribution, microfacet.DIST_*).
 - Emission: ``emission += Color x Strength``. Transparent BSDF: ``T += Color``.
 - Glass BSDF (colour C): refraction and reflection weights C, its IOR.
   Refraction BSDF (colour C): refraction weight C, no reflection. A
