@@ -405,6 +405,16 @@ def lobe_distribution(ggx: np.ndarray) -> np.ndarray:
     return np.rint(g[:, DIST_COLUMN]).astype(np.int8)
 
 
+def concat_lobes(parts) -> np.ndarray:
+    """The lobe rows of ``parts`` (each (P_k, 14 | 15) float32, None: P_k rows
+    of no lobe given as an int) stacked; rows of 14 columns (GGX) padded with
+    distribution 0 to GGX_COLUMNS."""
+    rows = [np.zeros((p, GGX_COLUMNS), np.float32) if isinstance(p, (int, np.integer)) else np.asarray(p, np.float32)
+            for p in parts]
+    rows = [r if r.shape[1] == GGX_COLUMNS else np.pad(r, ((0, 0), (0, GGX_COLUMNS - r.shape[1]))) for r in rows]
+    return np.concatenate(rows)
+
+
 # Cycles' Beckmann Lambda is the rational approximation of Heitz 2014 (below
 # eq. 69; Walter et al. 2007 eq. 27 for G1): with a = 1 / (alpha tan theta),
 # Lambda = (1 - 1.259 a + 0.396 a^2) / (3.535 a + 2.181 a^2) for a < 1.6, else

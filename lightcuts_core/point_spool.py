@@ -29,7 +29,7 @@ import threading
 
 import numpy as np
 
-from .microfacet import GGX_COLUMNS
+from .microfacet import GGX_COLUMNS, concat_lobes
 from .shading import ShadingPoints
 
 _OPTIONAL = ("smooth_normal", "object", "ggx")
@@ -178,7 +178,8 @@ class PointSpool:
             if not pieces[name]:
                 shape = {"exponent": (0,), "object": (0,), "ggx": (0, GGX_COLUMNS)}.get(name, (0, 3))
                 return np.zeros(shape, np.int32 if name == "object" else np.float32)
-            out = pieces[name][0] if len(pieces[name]) == 1 else np.concatenate(pieces[name])
+            out = pieces[name][0] if len(pieces[name]) == 1 else (
+                concat_lobes(pieces[name]) if name == "ggx" else np.concatenate(pieces[name]))
             return out if back is None else out[back]
         return ShadingPoints(*(field(n) for n in ShadingPoints._ARRAYS),
                              **{n: field(n) if self.has[n] else None for n in _OPTIONAL})

@@ -104,7 +104,7 @@ import dataclasses
 import numpy as np
 
 from .envmap import background_radiance
-from .microfacet import GGX_COLUMNS
+from .microfacet import concat_lobes
 from .light_shapes import sphere_radiance, sun_radiance
 from .scene import AREA_CAMERA, AREA_GLOSSY, AREA_TRANSMISSION
 from .shading import ShadingPoints, luminance
@@ -327,7 +327,7 @@ def _concat_points(parts: list) -> ShadingPoints:
         obj = np.concatenate([np.full(len(p), -1, np.int32) if p.object is None else p.object for p in parts])
     ggx = None
     if any(p.ggx is not None for p in parts):
-        ggx = np.concatenate([np.zeros((len(p), GGX_COLUMNS), np.float32) if p.ggx is None else p.ggx for p in parts])
+        ggx = concat_lobes([len(p) if p.ggx is None else p.ggx for p in parts])
     return ShadingPoints(*(np.concatenate([getattr(p, n) for p in parts]) for n in names), smooth_normal=smooth,
                          object=obj, ggx=ggx)
 

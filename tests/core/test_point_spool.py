@@ -22,15 +22,16 @@ from test_camera_batches import CASES, FIELDS, STATS, _render
 from test_filter_glossy import _floor_and_metal
 from test_lightsets import _tiny as _tiny_sets
 from test_shadow_catcher import _tiny
-from lightcuts_core import lightsets
+from lightcuts_core import lightsets, microfacet
 
 
 def _points(n, rng, smooth=False, obj=False, ggx=False):
     f = lambda *s: np.float32(rng.uniform(0.1, 1, (n,) + s))  # noqa: E731
     g = None
     if ggx:
-        g = f(14)
+        g = f(microfacet.GGX_COLUMNS)
         g[::2, 0] = 0          # (some rows Phong)
+        g[:, microfacet.DIST_COLUMN] = rng.integers(0, 3, n)      # (the lobes' distributions)
     return ShadingPoints(f(3), f(3), f(3), f(3), f(3), f(3), f(), smooth_normal=f(3) if smooth else None,
                          object=rng.integers(0, 5, n).astype(np.int32) if obj else None, ggx=g)
 
