@@ -19,7 +19,8 @@ not evaluate per point) are its mean over a grid of UV points. The terms:
   2/alpha^2 - 2``, clamped to [0, 10000]; rho_s the lobe's Fresnel factor
   head-on) for consumers that do not evaluate per point. Two glossy
   closures of different roughness merge into one lobe of their weighted
-  roughness (with a warning).
+  roughness, of different distributions into one of the distribution of
+  their largest weight (each with a warning).
 - transparency T (Transparent BSDF colour, Principled ``1 - Alpha``):
   coverage ``alpha = 1 - mean(T)``; the other terms are divided by alpha
   (they are those of the covered part, the renderer weights them by alpha).

@@ -730,6 +730,12 @@ def build_program(material, textures: TextureTable):
         shown = sorted(str(r) if not isinstance(r, tuple) else "textured" for r in rough)
         builder.problems.append(f"glossy closures of roughness {', '.join(shown)} are rendered as one lobe "
                                 "of their weighted roughness")
+    # ... and of different distributions into one of the distribution of
+    # their largest weight (shader_nodes.resolve)
+    dists = {op.params.get("distribution", "GGX") for op in builder.ops if op.kind in ("principled", "bsdf_glossy")}
+    if len(dists) > 1:
+        builder.problems.append(f"glossy closures of distributions {', '.join(sorted(dists))} are rendered as one "
+                                "lobe of the distribution of their largest weight")
     program = shader_nodes.Program(builder.ops, builder.n, surface, sorted(builder.attributes),
                                    sorted(builder.texture_ids))
     program.check()

@@ -270,6 +270,29 @@ def test_two_glossy_roughnesses_warn(addon):
     assert any("'TwoLobes'" in w and "roughness" in w for w in warnings), warnings
 
 
+def test_two_glossy_distributions_warn(addon):
+    """Glossy closures of different distributions in one material become one
+    lobe (shader_nodes.resolve: the distribution of the largest weight),
+    named in a warning; the same distribution twice is not."""
+    from lightcuts_core import microfacet as mf, shader_nodes as sn
+    for dist_b, named in (("GGX", True), ("BECKMANN", False)):
+        mat, nt, out = _material(f"TwoDists{dist_b}")
+        mix = _node(nt, 'ShaderNodeMixShader', Fac=0.7)
+        a = _node(nt, 'ShaderNodeBsdfGlossy', Roughness=0.4)
+        a.distribution = "BECKMANN"
+        b = _node(nt, 'ShaderNodeBsdfGlossy', Roughness=0.4)
+        b.distribution = dist_b
+        nt.links.new(a.outputs[0], mix.inputs[1])
+        nt.links.new(b.outputs[0], mix.inputs[2])
+        nt.links.new(mix.outputs[0], out.inputs["Surface"])
+        info, warnings = _convert(mat)
+        assert any(f"'{mat.name}'" in w and "distributions" in w for w in warnings) is named, warnings
+        z = np.array([[0.0, 0.0, 1.0]], np.float32)
+        terms = sn.evaluate(info.program, sn.Context(1, z, z, z, z, None, lambda name: None))
+        # Fac 0.7: 0.7 of the weight is the second closure's
+        assert mf.lobe_distribution(terms.ggx)[0] == (mf.DIST_GGX if named else mf.DIST_BECKMANN)
+
+
 @pytest.mark.parametrize("kind", ['ShaderNodeBsdfToon', 'ShaderNodeHoldout', 'ShaderNodeBsdfTranslucent',
                                   'ShaderNodeSubsurfaceScattering', 'ShaderNodeBsdfSheen'])
 def test_unsupported_shader_node_is_named(addon, kind):
