@@ -30,7 +30,8 @@ multiply the M*G of each such oriented light y for a shaded point x
 - a spot's cone (``sphere_spot_cos_half`` >= -1): Cycles attenuates each
   sample of the sphere / disk by the smoothstep of the direction from the
   sample to x (spot_light_attenuation): shading.spot_factor of
-  dot(x - y, axis) / |x - y|.
+  dot(x - y, axis) / |x - y|; with Soft Falloff the sample is the disk
+  point y' that y maps to (_disk_cos_axis), not y.
 
 Both are <= 1, so the light tree's upper bounds (bounds.py) still bound the
 shaded value; the lower bounds (lowerbounds.py) do not: nodes holding such
@@ -229,6 +230,8 @@ def apply_factors(g, wx, wy, wz, dist, cos_l, lights, light_idx, normal=None, li
         c += wy * rows[3]
         c += wz * rows[4]
         np.negative(c, out=c)
+        if ft.soft_r is not None:
+            _disk_cos_axis(c, g, wx, wy, wz, dist, rows, ft, idx, lights, light_idx, light_normal)
         # spot = smoothstep((cos_axis - cos_half) / ((1 - cos_half) blend)) (Cycles' spot_light_attenuation)
         c -= rows[0]
         c *= rows[1]
@@ -238,6 +241,35 @@ def apply_factors(g, wx, wy, wz, dist, cos_l, lights, light_idx, normal=None, li
         c += 3
         spot *= c
         g *= spot
+
+
+def _disk_cos_axis(c, g, wx, wy, wz, dist, rows, ft, idx, lights, light_idx, light_normal) -> None:
+    """A spot with Soft Falloff: Cycles attenuates each sample of the disk
+    by the direction from that sample to x (spot.h), so for the pairs
+    (g > 0) of lights with both, c (R,) cos_axis is set in place to
+    dot(x - y', axis) / |x - y'| with y' the disk point that y maps to (the
+    shadow rays' map, soft_falloff_rays: the same azimuth about the axis
+    x -> c, sin(theta') = sin(theta) d / sqrt(d^2 + r^2)); from the pair's
+    own w = (y - x) / |y - x|, dist and n_y: c - x = dist w - r n_y."""
+    sel = np.flatnonzero((np.take(ft.soft_r, idx) > 0) & (rows[0] >= -1) & (g > 0))
+    if not sel.size:
+        return
+    r = np.take(ft.soft_r, np.take(idx, sel)).astype(np.float64)[:, None]
+    w = np.stack([np.take(wx, sel), np.take(wy, sel), np.take(wz, sel)], 1).astype(np.float64)
+    if light_normal is None:
+        ny = np.take(_field(lights, "oriented_normal"), np.take(light_idx, sel), axis=0)
+    else:
+        ny = np.take(light_normal, sel, axis=0)[:, :3]
+    a = np.take(dist, sel).astype(np.float64)[:, None] * w - r * ny      # c - x = dist w - r n_y
+    d = np.sqrt(np.einsum("ij,ij->i", a, a))[:, None]
+    axis = a / np.maximum(d, 1e-30)
+    perp = w - np.einsum("ij,ij->i", w, axis)[:, None] * axis            # sin(theta) u
+    sin_t = np.sqrt(np.einsum("ij,ij->i", perp, perp))[:, None]
+    sin_p = np.minimum(sin_t * d / np.sqrt(d * d + r * r), 0.999999)     # sin(theta') = sin(theta) d / sqrt(d^2 + r^2)
+    yx = a + perp * (d * sin_p / (np.sqrt(1 - sin_p * sin_p) * np.maximum(sin_t, 1e-30)))   # y' - x = (c - x) + d tan(theta') u
+    yx /= np.maximum(np.sqrt(np.einsum("ij,ij->i", yx, yx)), 1e-30)[:, None]
+    spot_axis = np.stack([rows[2][sel], rows[3][sel], rows[4][sel]], 1)
+    c[sel] = -np.einsum("ij,ij->i", yx, spot_axis)                      # dot(x - y', axis) / |x - y'|
 
 
 def _horizon_rows(g, wx, wy, wz, dist, r, dc2, r2, lights, light_idx, normal, light_normal, cos_i):

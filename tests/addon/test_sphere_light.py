@@ -178,6 +178,65 @@ def test_spot_radius_matches_cycles(addon):
     assert point["p95_rel_err"] > 2 * stats["p95_rel_err"] and point["mean_rel_err"] > MEAN_REL_ERR / 2
 
 
+def _spot_horizon_render(patch=None):
+    from blender_scenes import render_lightcuts
+    from lightcuts_core import sphere_lights
+    scene = sphere_scenes.build_spot_horizon_scene()
+    scene.render.engine = "LIGHTCUTS"
+    props = scene.lightcuts
+    props.spp, props.light_budget, props.error, props.use_processes = 1, 4096, 0.005, False
+    saved = {name: getattr(sphere_lights, name) for name in (patch or {})}
+    try:
+        for name, value in (patch or {}).items():
+            setattr(sphere_lights, name, value)
+        record = render_lightcuts(scene)
+    finally:
+        for name, value in saved.items():
+            setattr(sphere_lights, name, value)
+    assert record["error"] is None, record["reports"]
+    return record
+
+
+def test_spot_radius_with_soft_falloff_on_the_horizon_matches_cycles(addon):
+    """SpotSoft alone, r 0.3 m with Soft Falloff, its centre 0.25 m above
+    the floor, aimed along it (sphere_scenes.build_spot_horizon_scene):
+    the sphere straddles every floor point's horizon and the floor cuts it
+    (sphere_lights.horizon_factor and cut_rows), times the cone, which
+    Cycles evaluates from each disk sample (sphere_lights._disk_cos_axis).
+    Over the lit pixels outside 1.1 r of the centre (inside: not handled)
+    measured mean 1.19%, p95 4.65%, bias -3.82% (the pixels nearest the
+    light, in front of it, are dark by up to 39%: the horizon factor
+    rescales the sphere's lights above the horizon, whose disk images lie
+    higher on the disk, where the cone is dimmer, than the disk's clipped
+    lower part; not handled); with the cone from the sphere's points
+    instead the p95 is 27%."""
+    ref = _reference("spot_horizon")
+    r = sphere_scenes.RADIUS
+    record = _spot_horizon_render()
+    dc = _floor_distance(record, sphere_scenes.SPOT_HORIZON_CENTRE)
+    lum = check_units.LUMINANCE
+    yr = ref @ lum
+    lit = (yr > 0.01 * yr.mean()) & (dc > 1.1 * r)
+    ring = lit & (dc < 1.0)
+
+    def rel(rec):
+        y = rec["result"].radiance.astype(np.float64) @ lum
+        return np.abs(y - yr) / np.maximum(yr, 1e-12), (y[lit] - yr[lit]).sum() / yr[lit].sum()
+
+    err, bias = rel(record)
+    sphere_cone, _ = rel(_spot_horizon_render({"_disk_cos_axis": lambda *a, **k: None}))
+    p95 = np.percentile(err[lit], 95)
+    p95_sphere = np.percentile(sphere_cone[lit], 95)
+    print(f"spot through the floor, Soft Falloff: {int(lit.sum())} px mean |rel err| {100 * err[lit].mean():.2f}%, "
+          f"bias {100 * bias:+.2f}%, p95 {100 * p95:.2f}%; ring 1.1 r - 1 m ({int(ring.sum())} px) mean "
+          f"{100 * err[ring].mean():.2f}%, max {100 * err[ring].max():.2f}%; cone from the sphere's points: mean "
+          f"{100 * sphere_cone[lit].mean():.2f}%, p95 {100 * p95_sphere:.2f}%, ring max "
+          f"{100 * sphere_cone[ring].max():.2f}%; {int(((dc <= r) & (yr > 0)).sum())} px inside the sphere")
+    assert err[lit].mean() <= 0.015 and p95 <= 0.06 and abs(bias) <= 0.05
+    assert err[ring].max() <= 0.5
+    assert p95_sphere > 3 * p95
+
+
 def test_soft_falloff_and_spot_radius_are_exported(addon):
     """No warning for Soft Falloff or a spot's radius: both become the
     sphere's oriented lights, named by Scene.sphere_first/count with the

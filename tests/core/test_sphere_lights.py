@@ -548,3 +548,49 @@ def test_spheres_cut_by_geometry_take_the_disk_rays_at_any_distance():
         assert np.abs((ends[1][moved] - np.float32([0.8, 0.2, 0.05])) @ axis).max() < 1e-3   # on the disk
     finally:
         tracer.close()
+
+
+def _disk_spot_irradiance(x, centre, r, L, axis, cos_half, blend, n=400):
+    """E / (1) at floor point x (3,) from Cycles' disk of radius r at centre
+    facing x, radiance L, each sample attenuated by the smoothstep of the
+    direction sample -> x (spot.h): a polar quadrature of the disk (n x n)."""
+    from lightcuts_core.shading import spot_factor
+    x, c = np.asarray(x, np.float64), np.asarray(centre, np.float64)
+    a = (x - c) / np.linalg.norm(x - c)
+    u = np.cross(a, [0.0, 0.0, 1.0] if abs(a[2]) < 0.9 else [1.0, 0.0, 0.0])
+    u /= np.linalg.norm(u)
+    v = np.cross(a, u)
+    rho = (np.arange(n) + 0.5) / n * r
+    phi = (np.arange(n) + 0.5) / n * 2 * np.pi
+    rr, pp = np.meshgrid(rho, phi, indexing="ij")
+    p = c + rr[..., None] * (np.cos(pp)[..., None] * u + np.sin(pp)[..., None] * v)
+    w = x - p
+    t = np.linalg.norm(w, axis=-1)
+    w /= t[..., None]
+    cos_p = w @ a                                        # the disk's cosine towards x
+    cos_i = np.maximum(-w[..., 2], 0)                    # the floor's (normal +z)
+    cone = spot_factor((w @ np.asarray(axis, np.float64)).astype(np.float32),
+                       np.full(w.shape[:2], cos_half, np.float32), np.full(w.shape[:2], blend, np.float32))
+    dA = rr * (r / n) * (2 * np.pi / n)
+    return float(np.sum(L * cos_i * cone * cos_p / (t * t) * dA))
+
+
+@pytest.mark.parametrize("x", [(0.0, 0.2, 0.0), (0.5, 0.6, 0.0), (0.0, 0.45, 0.0), (0.0, 1.2, 0.0)])
+def test_spot_cone_with_soft_falloff_is_the_disk_samples(x):
+    """A spot of radius 0.3 m with Soft Falloff, 0.5 m above the floor
+    (both cones above every floor point's horizon), aimed along the floor:
+    Cycles attenuates each disk sample by its own direction to x, so the
+    irradiance is the disk's quadrature with the cone per sample
+    (_disk_spot_irradiance), not the sphere's points' cone times the disk
+    (sphere_lights._disk_cos_axis). Measured -5.2%, -0.8%, -3.7%, 0.0%
+    (the cone is the disk image's, the floor's cosine still the sphere
+    point's); with the sphere points' cone +367%, +27%, +1.0%, 0.0%."""
+    r, L, centre = 0.3, 2.0, (0.0, 0.0, 0.5)
+    axis = np.float32([0.0, 0.97, -0.243])
+    axis /= np.linalg.norm(axis)
+    cos_half, blend = math.cos(math.radians(30)), 0.5
+    part, shape = _sphere_fields(centre, r, (L, L, L), True, n=N, cone=(tuple(axis), cos_half, blend))
+    got = _irradiance_sum(_floor_points([x[:2]]), _lights([part], [shape]))[0]
+    want = _disk_spot_irradiance(x, centre, r, L, axis, cos_half, blend)
+    assert want > 0.005
+    np.testing.assert_allclose(got, want, rtol=0.06)

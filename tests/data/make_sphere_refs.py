@@ -1,12 +1,14 @@
 """Render the converged Cycles reference of the sphere-light scene (run once).
 
-    .venv/bin/python tests/data/make_sphere_refs.py [--samples N] [--only sphere|sphere_soft|sphere_spot|sphere_horizon]
+    .venv/bin/python tests/data/make_sphere_refs.py [--samples N] [--only sphere|sphere_soft|sphere_spot|sphere_horizon|spot_horizon]
 
 tests/data/sphere_scenes.py rendered by Cycles 5.0.1 (the matched-scene
 settings), two seeds of N/2 samples averaged into
 tests/data/cycles_<name>.exr (make_cycles_refs.converge): sphere (Soft
 Falloff off), sphere_soft (on), sphere_spot (spots of radius > 0),
-sphere_horizon (Soft Falloff through the floor: the horizon case).
+sphere_horizon (Soft Falloff through the floor: the horizon case),
+spot_horizon (a spot of radius 0.3 m with Soft Falloff, 0.25 m up, aimed
+along the floor).
 """
 
 from __future__ import annotations
@@ -31,7 +33,8 @@ from make_cycles_refs import converge  # noqa: E402
 BUILDERS = {"sphere": sphere_scenes.build_sphere_scene,
             "sphere_soft": lambda: sphere_scenes.build_sphere_scene(soft=True),
             "sphere_spot": sphere_scenes.build_spot_sphere_scene,
-            "sphere_horizon": sphere_scenes.build_sphere_horizon_scene}
+            "sphere_horizon": sphere_scenes.build_sphere_horizon_scene,
+            "spot_horizon": sphere_scenes.build_spot_horizon_scene}
 
 
 def main(argv=None):

@@ -64,3 +64,27 @@ def build_sphere_horizon_scene():
     bpy.data.objects["PointWarm"].location = HORIZON_CENTRE
     bpy.context.view_layer.update()
     return scene
+
+
+SPOT_HORIZON_CENTRE = (0.0, -1.4, 0.25)   # build_spot_horizon_scene: 0.25 m above the floor, r = RADIUS
+SPOT_HORIZON_TARGET = (0.0, 1.0, 0.1)     # aimed along the floor, between the boxes
+
+
+def build_spot_horizon_scene():
+    """SpotSoft alone (the other two spots removed: 80 deg, blend 1) with
+    Soft Falloff, r = RADIUS, its centre at SPOT_HORIZON_CENTRE (0.25 m up:
+    the sphere straddles every floor point's horizon and crosses the floor)
+    and aimed along the floor at SPOT_HORIZON_TARGET: Soft Falloff's horizon
+    case (sphere_lights.horizon_factor) times the spot's cone."""
+    import mathutils
+    scene = matched_scenes.build_scene("spot")
+    for name in ("SpotNarrow", "SpotHard"):
+        bpy.data.objects.remove(bpy.data.objects[name], do_unlink=True)
+    ob = bpy.data.objects["SpotSoft"]
+    ob.location = SPOT_HORIZON_CENTRE
+    direction = mathutils.Vector(SPOT_HORIZON_TARGET) - mathutils.Vector(SPOT_HORIZON_CENTRE)
+    ob.rotation_euler = direction.to_track_quat("-Z", "Y").to_euler()
+    ob.data.shadow_soft_size = RADIUS
+    ob.data.use_soft_falloff = True
+    bpy.context.view_layer.update()
+    return scene
