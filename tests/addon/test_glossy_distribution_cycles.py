@@ -2,7 +2,8 @@
 converged Cycles renders (issue 13; lightcuts_core/microfacet.py's lobes).
 
 distribution_scenes.py's floors (specular_scenes' glossy_floor, its Glossy
-BSDF of each distribution at roughness 0.3 and 0.6) rendered by the Lightcuts
+BSDF of each distribution at roughness 0.3 and 0.6, and a Metallic BSDF of
+Beckmann at 0.45) rendered by the Lightcuts
 engine as test_specular_cycles renders glossy_floor (pixel-centre sampling,
 spp 1, light budget 4,096) but with Glossy Samples 128 (GLOSSY_SAMPLES: the
 floor's light is its glossy bounce; at 32 its noise alone is 1.7-2.7%,

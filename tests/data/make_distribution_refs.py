@@ -1,7 +1,7 @@
 """Render the converged Cycles references of the glossy-distribution matched
 scenes (tests/addon/distribution_scenes.py; run once).
 
-    .venv/bin/python tests/data/make_distribution_refs.py [--samples N]
+    .venv/bin/python tests/data/make_distribution_refs.py [--samples N] [--only DISTRIBUTION ...]
 
 As make_specular_refs.py: two Cycles renders with seeds 1 and 2, N/2 samples
 each (specular_scenes.cycles_settings_specular), averaged and written as
@@ -30,9 +30,12 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=DEFAULT_SAMPLES, help="total samples (split over two seeds)")
     ap.add_argument("--out", default=HERE)
+    ap.add_argument("--only", nargs="*", default=None, help="distributions to render (default: every case)")
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         for dist, rough in distribution_scenes.CASES:
+            if args.only and dist not in args.only:
+                continue
             make_cycles_refs.converge_scene(lambda dist=dist, rough=rough: distribution_scenes.build_scene(dist, rough),
                                             specular_scenes.cycles_settings_specular, f"{dist} {rough:g}",
                                             args.samples,
