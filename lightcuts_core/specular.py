@@ -63,8 +63,10 @@ where a ray hits, the surface's glossy lobes are blurred to the alpha floor
 near-specular lobes become mirrors (surface.SurfaceHit.alpha_floor): a
 sharp metal seen in a rough glossy floor is a GGX lobe lit by the lights
 there, as Cycles shades it. Lightcuts and the exact reference shade the
-same blurred points. Glass (the dielectric) is not blurred (the engine has
-no rough transmission).
+same blurred points. Glass is blurred too (surface._blurred_glass): a
+rough dielectric's roughness is raised to sqrt(floor), a smooth one becomes
+rough where that is above the mirror threshold; a rough refraction ray
+lowers min_ray_pdf to its direction's pdf (dielectric.refraction_pdf).
 
 The continued rays are traced together in the next round of the wavefront,
 and so on until no ray is left. Bounce limits as Cycles counts them

@@ -179,10 +179,67 @@ def near_specular_to_mirror(sample: SurfaceSample, min_exponent: float = MIRROR_
 def _blurred(sample: SurfaceSample, hit: SurfaceHit) -> SurfaceSample:
     """sample with its glossy lobes blurred to hit.alpha_floor (Filter
     Glossy, microfacet.blur_lobes), before near-specular lobes become mirrors
-    (Cycles blurs its singular closures too)."""
+    (Cycles blurs its singular closures too), and its glass too
+    (_blurred_glass)."""
     if hit.alpha_floor is not None:
         from .microfacet import blur_lobes
         sample.ggx, sample.exponent = blur_lobes(sample.ggx, sample.exponent, hit.alpha_floor)
+        sample = _blurred_glass(sample, hit)
+    return sample
+
+
+def _blurred_glass(sample: SurfaceSample, hit: SurfaceHit) -> SurfaceSample:
+    """Filter Glossy on dielectrics (Cycles' bsdf_blur of a glass closure:
+    alpha = max(alpha, floor), its weights as set up): a rough interface
+    gets the roughness max(roughness, sqrt(floor)); a smooth one whose
+    blurred roughness sqrt(floor) is above MIRROR_ROUGHNESS becomes a rough
+    one (dielectric.py) of that roughness: its refraction the rough
+    refraction (W = 1, a sharp glass's compensation), its reflection a GGX
+    lobe of Fresnel F_d(c, eta) (C = the reflection weight; eta = ior
+    through the front face, 1 / ior through the back), added to the point's
+    GGX lobe if it has one (its eta kept). Points with a Phong lobe and no
+    GGX lobe stay smooth."""
+    floor = np.asarray(hit.alpha_floor, np.float64)
+    rough = np.sqrt(np.maximum(floor, 0))
+    n = len(sample)
+    if sample.rough_transmission is not None:
+        lift = (floor > 0) & (sample.rough_transmission.max(1) > 0)
+        if lift.any():
+            sample.transmission_roughness = np.where(lift, np.maximum(sample.transmission_roughness, rough),
+                                                     sample.transmission_roughness).astype(np.float32)
+    glass = (sample.transmission.max(1) > 0) | (sample.transmission_reflection.max(1) > 0)
+    rows = np.flatnonzero(glass & (rough > MIRROR_ROUGHNESS))
+    if sample.ggx is None:
+        rows = rows[sample.exponent[rows] <= 0]
+    else:
+        rows = rows[(sample.exponent[rows] <= 0) | (sample.ggx[rows, 0] > 0)]
+    if rows.size == 0:
+        return sample
+    if sample.rough_transmission is None:
+        sample.rough_transmission = np.zeros((n, 3), np.float32)
+        sample.transmission_roughness = np.zeros(n, np.float32)
+    else:
+        sample.rough_transmission = sample.rough_transmission.copy()
+        sample.transmission_roughness = sample.transmission_roughness.copy()
+    sample.rough_transmission[rows] += sample.transmission[rows]
+    sample.transmission_roughness[rows] = np.maximum(sample.transmission_roughness[rows], rough[rows])
+    ggx = np.zeros((n, 14), np.float32) if sample.ggx is None else sample.ggx.copy()
+    front = np.einsum("ij,ij->i", np.asarray(hit.geo_normal, np.float64)[rows],
+                      np.asarray(hit.direction, np.float64)[rows]) < 0
+    ior = np.asarray(sample.ior, np.float64)[rows]
+    empty = ggx[rows, 0] <= 0
+    g = ggx[rows]
+    g[:, 1] = np.where(empty, np.where(front, ior, 1.0 / np.maximum(ior, 1e-6)), g[:, 1])
+    g[:, 0] = np.maximum(g[:, 0], (floor[rows] ** 2).astype(np.float32))          # a2 = alpha^2
+    g[:, 8:11] += sample.transmission_reflection[rows]                          # C: F_d(c, eta)
+    ggx[rows] = g
+    sample.ggx = ggx
+    sample.specular = np.array(sample.specular, np.float32, copy=True)
+    sample.specular[rows] += sample.transmission_reflection[rows]                # (the lobe's Fresnel bound)
+    for name in ("transmission", "transmission_reflection"):
+        arr = np.array(getattr(sample, name), np.float32, copy=True)
+        arr[rows] = 0
+        setattr(sample, name, arr)
     return sample
 
 

@@ -32,17 +32,13 @@ one: it renders as Cycles does with both Caustics settings off. So:
 
 Filter Glossy (blur_glossy) is honoured (engine.make_settings passes it to
 lightcuts_core.specular.PathLimits): the glossy lobes a glossy-bounce ray
-reaches are blurred as Cycles blurs them, mirrors included. Glass is not
-(the engine has no rough transmission): with Filter Glossy > 0 and the
-glossy bounce on (Glossy Samples > 0, Light Paths Glossy and Max > 0), a
-scene with a rough glossy lobe and a transmitting material is warned, as
-its glass seen in the rough reflections stays sharp where Cycles blurs it.
+reaches are blurred as Cycles blurs them, mirrors and glass included
+(glass turns rough, lightcuts_core/surface._blurred_glass); no warning.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from lightcuts_core.shader_nodes import MAX_EXPONENT
 
 # materials named in a warning (then "and N more")
 SHOWN = 3
@@ -54,41 +50,6 @@ CAUSTIC_MIN_REFLECTANCE = 0.1
 def _named(names: list) -> str:
     shown = ", ".join(f"'{n}'" for n in names[:SHOWN])
     return shown + (f" and {len(names) - SHOWN} more" if len(names) > SHOWN else "")
-
-
-# A material's glossy lobe is rough (glossy rays leave it) when its Phong
-# exponent (Scene.mat_exponent, n = 2 / roughness^4 - 2) is below both the
-# mirror threshold's (lightcuts_core.surface.MIRROR_ROUGHNESS) and the
-# exponent the export caps smooth lobes at (1e4: roughness <= 0.119 is not
-# told apart from a mirror there).
-EXPONENT_CAP = MAX_EXPONENT
-
-
-def _rough_exponent() -> float:
-    from lightcuts_core.surface import MIRROR_ROUGHNESS
-    return min(2.0 / MIRROR_ROUGHNESS ** 4 - 2.0, 0.999 * EXPONENT_CAP)
-
-
-def filter_glossy_warnings(scene, lc_scene, glossy_samples: int) -> list[str]:
-    """The warning of Filter Glossy on glass (module docstring), or none."""
-    cycles = getattr(scene, "cycles", None)
-    if float(getattr(cycles, "blur_glossy", 1.0)) <= 0 or int(glossy_samples) <= 0:
-        return []
-    if int(getattr(cycles, "glossy_bounces", 4)) <= 0 or int(getattr(cycles, "max_bounces", 12)) <= 0:
-        return []
-    if lc_scene.mat_transmission is None:
-        return []
-    used = np.unique(np.asarray(lc_scene.tri_material))
-    names = list(lc_scene.mat_names)
-    spec = np.asarray(lc_scene.mat_specular, np.float32).reshape(-1, 3)
-    expo = np.asarray(lc_scene.mat_exponent, np.float32).reshape(-1)
-    trans = np.asarray(lc_scene.mat_transmission, np.float32).reshape(-1, 3)
-    rough = [m for m in used if spec[m].max() > 0 and 0 < expo[m] < _rough_exponent()]
-    glass = [names[m] for m in used if trans[m].max() > 0]
-    if not rough or not glass:
-        return []
-    return [f"Filter Glossy (Light Paths > Caustics) is not applied to glass: transmitting materials "
-            f"({_named(glass)}) seen in rough glossy reflections stay sharp, where Cycles blurs them"]
 
 
 def transparent_bounce_warnings(scene, indirect: bool) -> list[str]:

@@ -217,10 +217,9 @@ def _export_scene(depsgraph, settings, width, height, warnings, camera_object=No
     except SceneError as exc:
         raise ExportError(f"Invalid scene: {exc}") from None
     # Light Paths > Caustics: the engine renders as Cycles with them off (light_paths.py)
-    from .light_paths import caustics_warnings, filter_glossy_warnings, transparent_bounce_warnings
+    from .light_paths import caustics_warnings, transparent_bounce_warnings
     warnings += caustics_warnings(scene, lc_scene, bool(getattr(settings, "use_indirect", False)))
     warnings += transparent_bounce_warnings(scene, bool(getattr(settings, "use_indirect", False)))
-    warnings += filter_glossy_warnings(scene, lc_scene, int(getattr(settings, "glossy_samples", 0)))
     t5 = time.perf_counter()
     stats.update(
         lights=lc_scene.n_lights, omni=lc_scene.n_omni, oriented=lc_scene.n_oriented,

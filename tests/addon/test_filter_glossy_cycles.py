@@ -1,11 +1,13 @@
 """Filter Glossy (Light Paths > Caustics > Filter Glossy, blur_glossy)
 against converged Cycles renders: the scene of filter_glossy_scenes.py (a
 roughness-0.3 glossy floor reflecting a sharp metal plate, lamps, a lit
-wall the plate shows) rendered by the Lightcuts engine (pixel-centre
+wall the plate shows; and its glass variant, the plate a smooth glass pane
+before a lit checker wall, which Filter Glossy turns rough where the
+floor's rays see it) rendered by the Lightcuts engine (pixel-centre
 sampling, spp 1, 32 glossy samples, the scene's Light Paths settings) at
 Filter Glossy 1 (Cycles' default) and 0 (off) against
-tests/data/cycles_filter_glossy_<value>.exr
-(tests/data/make_filter_glossy_refs.py). Over the pixels whose reference
+tests/data/cycles_filter_glossy_<value>.exr (the glass plate's
+cycles_filter_glossy_glass_<value>.exr; tests/data/make_filter_glossy_refs.py). Over the pixels whose reference
 luminance exceeds 1% of the mean, the mean relative luminance error per
 pixel and per 4x4 block (_block_error) is printed and bounded (the renders'
 noise); the bias of the image and of the floor before the boxes (its lower
@@ -46,16 +48,16 @@ GLOSSY_SAMPLES = 32
 BUDGET = 4096
 
 
-def _reference(blur):
-    path = os.path.join(DATA, reference_name(blur))
+def _reference(blur, plate="metal"):
+    path = os.path.join(DATA, reference_name(blur, plate))
     if not os.path.exists(path):
-        pytest.fail(f"{path} is missing: run tests/data/make_filter_glossy_refs.py")
+        pytest.fail(f"{path} is missing: run tests/data/make_filter_glossy_refs.py --plate {plate}")
     from tools.bench.cycles_reference import read_rgb
     return read_rgb(path)
 
 
-def _render(blur, tmp_path):
-    scene = filter_glossy_scenes.build_scene(blur)
+def _render(blur, tmp_path, plate="metal"):
+    scene = filter_glossy_scenes.build_scene(blur, plate=plate)
     scene.render.engine = "LIGHTCUTS"
     props = scene.lightcuts
     props.spp = 1
@@ -65,7 +67,7 @@ def _render(blur, tmp_path):
     scene.render.image_settings.file_format = "OPEN_EXR"
     scene.render.image_settings.color_depth = "32"
     scene.view_settings.view_transform = "Standard"
-    scene.render.filepath = str(tmp_path / f"lightcuts_filter_glossy_{blur:g}.exr")
+    scene.render.filepath = str(tmp_path / f"lightcuts_filter_glossy_{plate}_{blur:g}.exr")
     bpy.ops.render.render(write_still=True)
     from lightcuts_addon import engine
     assert engine.LAST_RENDER.get("error") is None, engine.LAST_RENDER.get("error")
@@ -96,9 +98,10 @@ def _floor_bias(img, ref):
     return float((y[rows].sum() - yr[rows].sum()) / yr[rows].sum())
 
 
-def test_filter_glossy_matches_cycles(addon, tmp_path):
-    refs = {b: _reference(b) for b in filter_glossy_scenes.BLUR_VALUES}
-    ours = {b: _render(b, tmp_path) for b in filter_glossy_scenes.BLUR_VALUES}
+@pytest.mark.parametrize("plate", filter_glossy_scenes.PLATES)
+def test_filter_glossy_matches_cycles(plate, addon, tmp_path):
+    refs = {b: _reference(b, plate) for b in filter_glossy_scenes.BLUR_VALUES}
+    ours = {b: _render(b, tmp_path, plate) for b in filter_glossy_scenes.BLUR_VALUES}
     pixel = {(b, r): check_units.compare(ours[b], refs[r]) for b in ours for r in refs}
     block = {(b, r): _block_error(ours[b], refs[r]) for b in ours for r in refs}
     floor = {(b, r): _floor_bias(ours[b], refs[r]) for b in ours for r in refs}
@@ -109,7 +112,7 @@ def test_filter_glossy_matches_cycles(addon, tmp_path):
               f"4x4 blocks {100 * m:.2f}%, the floor's bias {100 * floor[key]:+.2f}%")
 
     for b in ours:
-        line(f"Filter Glossy {b:g}", (b, b))
+        line(f"{plate}: Filter Glossy {b:g}", (b, b))
     line("Filter Glossy 1 ignored (rendered as 0)", (0.0, 1.0))
     line("Filter Glossy 0 rendered as 1", (1.0, 0.0))
     m, _ = _block_error(refs[0.0], refs[1.0])

@@ -3,9 +3,8 @@ as Cycles with Reflective and Refractive Caustics off (no path of it has a
 glossy or transmission scattering after a diffuse one). With Indirect Light
 on, each setting left on (Cycles' default) is named in a warning when a
 material it concerns is used; off, or with Indirect Light off (no diffuse
-bounce), no warning. Filter Glossy is honoured but on glass: a scene with a
-rough glossy lobe and glass is warned while it is > 0 and the glossy bounce
-on."""
+bounce), no warning. Filter Glossy is honoured, on glass too (it turns
+rough where a glossy ray sees it): no warning."""
 
 import pytest
 
@@ -80,15 +79,11 @@ def _filter(warnings):
     return [w for w in warnings if "Filter Glossy" in w]
 
 
-def test_filter_glossy_on_glass_seen_in_a_rough_reflection_is_named(empty_scene):
+def test_filter_glossy_on_glass_seen_in_a_rough_reflection_is_honoured(empty_scene):
+    """(Glass seen in a rough reflection is blurred: no warning,
+    tests/addon/test_filter_glossy_cycles.py matches it against Cycles.)"""
     scene = _scene(empty_scene, "glass", floor=_bsdf_material("RoughFloor", "glossy", Roughness=0.3))
     assert scene.cycles.blur_glossy == 1.0 and scene.lightcuts.glossy_samples > 0
-    found = _filter(_warnings(scene))
-    assert len(found) == 1 and "'BoxMat'" in found[0] and "glass" in found[0], found
-    scene.cycles.blur_glossy = 0.0
-    assert _filter(_warnings(scene)) == []
-    scene.cycles.blur_glossy = 1.0
-    scene.lightcuts.glossy_samples = 0
     assert _filter(_warnings(scene)) == []
 
 

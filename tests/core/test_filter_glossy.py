@@ -169,3 +169,50 @@ def test_core_command_line_passes_blur_glossy(tmp_path, monkeypatch):
     with pytest.raises(SystemExit) as refused:
         cli.main(base + ["-o", str(tmp_path / "c.exr"), "--blur-glossy", "-1"])
     assert refused.value.code == 2
+
+
+def _floor_and_glass(rough_floor=0.5):
+    """_floor_and_metal with the metal a smooth glass pane (a constant
+    material: transmission 1, IOR 1.5) before the lit diffuse back wall."""
+    floor = (quad((0, 0, 0), (4, 0, 0), (0, 4, 0)), 0)
+    pane = (quad((0, 1.2, 0.6), (1.0, 0, 0), (0, 0, 0.6)), 1)
+    back = (quad((0, 2.5, 1.5), (4, 0, 0), (0, 0, 1.5)), 2)
+    scene = make_scene([floor, pane, back], [dict(specular=1.0), dict(transmission=1.0, ior=1.5),
+                                             dict(diffuse=0.5)],
+                       look_at((0, -2.5, 1.2), (0, 0.6, 0.2)), **omni((0.0, 0.2, 1.6), 20.0))
+    scene.mat_program = (_glossy_program((0.8, 0.8, 0.8), rough_floor), "", "")
+    return scene.validate()
+
+
+def test_smooth_glass_seen_in_a_rough_floor_is_blurred():
+    """Filter Glossy blurs glass as Cycles does (surface._blurred_glass): the
+    smooth pane reached by the floor's glossy rays becomes rough glass of
+    roughness sqrt(alpha floor): its reflection a GGX lobe the point light
+    lights (more light on the floor), its refraction sampled rays; off, the
+    pane stays smooth (and shows nothing of the point light)."""
+    from lightcuts_core.surface import SurfaceHit, evaluate_surface
+    scene = _floor_and_glass()
+    n = 3
+    hit = SurfaceHit(tri=np.full(n, 2), u=np.full(n, 0.3, np.float32), v=np.full(n, 0.3, np.float32),
+                     position=np.zeros((n, 3), np.float32), direction=np.tile(np.float32([[0, 1, 0]]), (n, 1)),
+                     normal=np.tile(np.float32([[0, -1, 0]]), (n, 1)),
+                     geo_normal=np.tile(np.float32([[0, -1, 0]]), (n, 1)),
+                     alpha_floor=np.array([0.0, 0.01, 0.3]))
+    s = evaluate_surface(scene, hit)
+    # no floor / too small a floor (sqrt(0.01) = 0.1 > MIRROR_ROUGHNESS: rough)
+    np.testing.assert_allclose(s.transmission[0], 1.0)
+    assert s.rough_transmission is not None
+    np.testing.assert_allclose(s.rough_transmission[1:], 1.0)
+    np.testing.assert_allclose(s.transmission[1:], 0.0)
+    np.testing.assert_allclose(s.transmission_roughness[1:], [0.1, math.sqrt(0.3)], rtol=1e-6)
+    np.testing.assert_allclose(s.ggx[1:, 0], [0.01 ** 2, 0.3 ** 2], rtol=1e-5)   # a2 = alpha^2
+    np.testing.assert_allclose(s.ggx[1:, 1], 1.5)                                 # entering: eta = ior
+    np.testing.assert_allclose(s.ggx[1:, 8:11], 1.0)                              # C: F_d(c, eta)
+    sharp = render(scene, glossy_samples=8, blur_glossy=0.0)
+    blurred = render(scene, glossy_samples=8, blur_glossy=1.0)
+    # (the lit highlight on the pane's 4% reflection: +0.9%)
+    assert blurred.radiance.sum() > 1.005 * sharp.radiance.sum()
+    ref = render(scene, reference=True, glossy_samples=4, blur_glossy=1.0)
+    lc = render(scene, reference=False, error=0.0, max_cut=10 ** 6, visibility_grid=False, glossy_samples=4,
+                blur_glossy=1.0)
+    np.testing.assert_allclose(lc.radiance, ref.radiance, rtol=2e-5, atol=1e-7)

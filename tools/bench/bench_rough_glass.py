@@ -20,6 +20,8 @@ import sys
 import tempfile
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+# (this directory's cycles.py would shadow Blender's Cycles add-on)
+sys.path[:] = [p for p in sys.path if os.path.abspath(p or ".") != os.path.dirname(os.path.abspath(__file__))]
 sys.path[:0] = [os.path.join(ROOT, "tests", "addon"), os.path.join(ROOT, "tests", "data"), ROOT]
 
 KINDS = ("rough_glass_pane", "rough_glass_sphere", "rough_glass_backlit")
