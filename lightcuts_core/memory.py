@@ -18,7 +18,11 @@ clear message) when that is more than what is left:
   pixel, 336 B at 4: ``python -m tools.bench.city --buffers``; 765 B and
   717 B before the camera rays were traced in batches of tiles; 367 B at
   1 sample since the pre-passes read the frame in batches, 386 B in the
-  same run before);
+  same run before; 133 B since a frame of more than one batch spools its
+  shading points and per-sample arrays to a temporary folder,
+  point_spool.py, 359 B in the same run before: the images, the pixels'
+  and points' indices and a tile's reads. A spool that cannot be written
+  holds them in memory, ~360 B per sample, not counted here);
 - the glossy bounce's secondary shading points (specular.py: every rough
   glossy point spawns RenderSettings.glossy_samples GGX rays whose hits
   the frame keeps until its tiles are shaded): ``SECONDARY_POINT_BYTES``
@@ -50,7 +54,7 @@ from __future__ import annotations
 
 import os
 
-SAMPLE_BYTES = 420
+SAMPLE_BYTES = 160
 SECONDARY_POINT_BYTES = 1000   # (510-985 B measured, docs/PERFORMANCE.md)
 EMBREE_BASE_BYTES = 256 << 20
 EMBREE_BYTES_PER_THREAD = 64 << 20
