@@ -700,17 +700,23 @@ class Renderer:
                                                 run(index[a:a + POINT_CHUNK]))
                                                for a in range(0, len(index), POINT_CHUNK)])   # (a loop per run)
 
-        blocks = None                   # (the block of points rows: their pixels' block_size square)
+        blocks = cut_blocks = None      # (the window and the block of points rows)
         if refiner.name == "block":
             side = 1 << max(0, int(np.ceil(np.log2(max(settings.block_size, 1)))))
 
-            def blocks(rows):
+            def square(rows, size):
                 p = xy[rows]
-                return (p[:, 1] // side) * (self.scene.width // side + 1) + p[:, 0] // side
+                return (p[:, 1] // size) * (self.scene.width // size + 1) + p[:, 0] // size
+
+            def cut_blocks(rows):       # (their pixels' block_size square: the points sharing a cut)
+                return square(rows, side)
+
+            def blocks(rows):           # (the window of four blocks: blockcuts._normal_groups's unit)
+                return square(rows, 2 * side)
         grid, stats, shaded = frame_grid_shaded(direct.scene, direct.forest, self.tracer, points, shade,
                                                 cache_dir=settings.visibility_cache_dir, cancel=cancel,
-                                                seed=settings.seed, blocks=blocks)
-        if blocks is not None and settings.tile_size % side:
+                                                seed=settings.seed, blocks=blocks, interior_blocks=cut_blocks)
+        if blocks is not None and settings.tile_size % (2 * side):
             shaded = None               # (a tile's blocks are not the pilot's)
         return grid, stats, shaded
 

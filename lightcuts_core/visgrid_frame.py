@@ -516,15 +516,19 @@ def frame_grid(scene, forest, tracer, points, shade, cache_dir=None, cancel=None
     return grid, stats
 
 
-def frame_grid_shaded(scene, forest, tracer, points, shade, cache_dir=None, cancel=None, seed=0, blocks=None):
+def frame_grid_shaded(scene, forest, tracer, points, shade, cache_dir=None, cancel=None, seed=0, blocks=None,
+                      interior_blocks=None):
     """The visibility grid for this frame's shading points, or None.
 
     scene, forest: the direct lights the grid is built on; points:
     ShadingPoints of the frame; shade(index (Q,) int64, grid or None,
     tracer) shades those points with the render's settings (the pilot's
     renders, with a grid the pilot's CutResult for the image); blocks
-    (P,) int64 or None: the block of each point (points of one block share
-    a cut: block cuts, blockcuts.py; None: every point its own cut). Returns
+    (P,) int64 or None: the unit of each point that is shaded whole (with
+    block cuts the window of four blocks that blockcuts._normal_groups may
+    regroup: a point's cut depends on its window's points; None: every
+    point its own cut); interior_blocks (P,) int64 or None (= blocks):
+    the blocks whose points share a cut, for the pilot's saving. Returns
     (grid or None, FrameGridStats (its warnings are those of
     VisibilityGrid.load_or_build), PilotShading of points the pilot
     shaded with the grid the tiles get for them, or None)."""
@@ -563,7 +567,8 @@ def frame_grid_shaded(scene, forest, tracer, points, shade, cache_dir=None, canc
     shaded = None
     if missing.any() and pilot is None:
         pilot, pilot_grid, pilot_cells, shaded = _pilot(scene, forest, tracer, points, (lo, cell_size, res),
-                                                        needed[missing], per_cell[missing], shade, cancel, seed, blocks)
+                                                        needed[missing], per_cell[missing], shade, cancel, seed, blocks,
+                                                        interior_blocks)
         grid = merged(grid, pilot_grid) if pilot_grid is not None else grid
         tried = np.union1d(tried, pilot_cells)
         missing &= ~np.isin(needed, pilot_cells)
@@ -604,7 +609,8 @@ def frame_grid_shaded(scene, forest, tracer, points, shade, cache_dir=None, canc
     return grid, stats, shaded
 
 
-def _pilot(scene, forest, tracer, points, geometry, cells, per_cell, shade, cancel, seed, blocks=None):
+def _pilot(scene, forest, tracer, points, geometry, cells, per_cell, shade, cancel, seed, blocks=None,
+           interior_blocks=None):
     """Measure what the grid saves and costs on a few random cells of
     ``cells`` (M,) (holding per_cell (M,) shading points; geometry: the grid's
     lo, cell_size, res). Returns
@@ -615,8 +621,9 @@ def _pilot(scene, forest, tracer, points, geometry, cells, per_cell, shade, canc
     a lookup answered "invisible") makes the pilot's shading part of the
     image: its points are shaded once with the grid the tiles would use
     for them, whole blocks at a time (``blocks(rows (R,)) -> (R,) int64``,
-    the block of the frame's points rows; None: a block per point), in
-    runs of at most refiners.POINT_CHUNK points cut between blocks, and
+    the unit of the frame's points rows shaded whole -- with block cuts
+    the window of four blocks -- None: a block per point), in runs of at
+    most refiners.POINT_CHUNK points cut between blocks, and
     the tiles skip the blocks whose every point the pilot
     shaded (PilotShading). Where no lookup answers "invisible" the cuts
     with the grid are plain Lightcuts' cuts: no plain shading is needed to
@@ -646,7 +653,12 @@ def _pilot(scene, forest, tracer, points, geometry, cells, per_cell, shade, canc
     block = shade_index if blocks is None else np.asarray(blocks(shade_index), np.int64)           # (S,)
     point_cell = flat_cell_ids(points.position[shade_index], *geometry)                              # (S,)
     keys, inverse = np.unique(block, return_inverse=True)
-    interior = (np.bincount(inverse, weights=~np.isin(point_cell, pick), minlength=keys.size) == 0)[inverse]
+    # (interior: a block (interior_blocks, of the points sharing a cut) whose
+    # points all lie in pilot cells; a window of four blocks is rarely whole)
+    cut_block = block if interior_blocks is None else np.asarray(interior_blocks(shade_index), np.int64)   # (S,)
+    cut_keys, cut_inverse = np.unique(cut_block, return_inverse=True)
+    interior = (np.bincount(cut_inverse, weights=~np.isin(point_cell, pick),
+                            minlength=cut_keys.size) == 0)[cut_inverse]
     # Shaded with the grid in two calls, by whole blocks: the blocks with
     # a point in a marked cell (a cell holding a mark), and the others
     # (nothing is invisible from them: their cuts are plain Lightcuts').
