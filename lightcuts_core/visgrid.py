@@ -604,6 +604,10 @@ class VisibilityGrid:
     # damaged entry rebuilt, a store that failed): reported by every render
     # that uses the grid.
     warnings: list = dataclasses.field(default_factory=list)
+    # (C,) int64: the shadow rays the build traced for each cell (row of
+    # cell_flat; what a cell's build cost, for the adaptive grid's pilot,
+    # visgrid_frame.py); None for a grid read from the cache
+    cell_rays: np.ndarray | None = None
 
     def __post_init__(self):
         n_grid = int(np.prod(self.resolution))
@@ -753,6 +757,7 @@ class VisibilityGrid:
         L_node = np.clip(1 + n_ext_node + np.ceil(np.sqrt(layout.count)).astype(np.int64), L,
                          max(L, p["max_lights_per_node"]))
         rays = pairs_traced = 0
+        cell_rays = np.zeros(n_cells, np.int64)        # (C,) rays traced per cell
         pc = np.repeat(np.arange(n_cells, dtype=np.int64), len(forest.roots))
         pn = np.tile(np.asarray(forest.roots, np.int64), n_cells)
         pw = np.full(pc.size, -1, np.int64)             # witness position, -1: none
@@ -762,10 +767,11 @@ class VisibilityGrid:
             need = pw < 0
             q = np.flatnonzero(need)
             pairs_traced += q.size
-            vis_q, wit_q, n_rays = _test_pairs(tracer, pts_flat, nrms_flat, cell_off, pc[q], pn[q], layout,
-                                               extremes, use_ext, target, is_dir, L_node, eps,
-                                               p["chunk_rays"], rng, cancel, ends)
-            rays += n_rays
+            vis_q, wit_q, pair_rays = _test_pairs(tracer, pts_flat, nrms_flat, cell_off, pc[q], pn[q], layout,
+                                                  extremes, use_ext, target, is_dir, L_node, eps,
+                                                  p["chunk_rays"], rng, cancel, ends)
+            rays += int(pair_rays.sum())
+            cell_rays += np.bincount(pc[q], weights=pair_rays, minlength=n_cells).astype(np.int64)
             visible = ~need
             visible[q] = vis_q
             pw[q] = wit_q
@@ -797,7 +803,7 @@ class VisibilityGrid:
             invisible_pairs=int(marks.sum()),
             invisible_fraction=float(marks.mean()) if marks.size else 0.0)
         return cls(lo=lo, cell_size=cell_size, resolution=res, cell_flat=cell_flat, tested_nodes=tested,
-                   node_tested=node_tested, marks=marks, stats=stats, params=p)
+                   node_tested=node_tested, marks=marks, stats=stats, params=p, cell_rays=cell_rays)
 
     # -- cache ---------------------------------------------------------------
     @staticmethod
@@ -948,9 +954,13 @@ def merged(a: "VisibilityGrid | None", b: "VisibilityGrid") -> "VisibilityGrid":
     stats["cells"] = int(cell_flat.size)
     stats["pairs"] = int(marks.size)
     stats["invisible_fraction"] = float(marks.mean()) if marks.size else 0.0
+    cell_rays = None
+    if a.cell_rays is not None and b.cell_rays is not None:
+        cell_rays = np.concatenate([a.cell_rays, b.cell_rays[new]])[order]
     return VisibilityGrid(lo=a.lo, cell_size=a.cell_size, resolution=a.resolution,
                           cell_flat=cell_flat[order], tested_nodes=a.tested_nodes, node_tested=a.node_tested,
-                          marks=marks[order], stats=stats, params=a.params, key=a.key, path=a.path)
+                          marks=marks[order], stats=stats, params=a.params, key=a.key, path=a.path,
+                          cell_rays=cell_rays)
 
 
 def grid_geometry(scene, **params):
@@ -1206,7 +1216,8 @@ def _test_pairs(tracer, pts_flat, nrms_flat, cell_off, cell, node, layout, extre
     (m // L + a) mod S_c and light (m + m // L + b) mod L, a and b random per
     pair: a bijection of [0, S_c L) onto the (point, light) combinations.
     Returns visible (P,) bool, witness (P,) int64 (depth-first position of
-    the light of a clear ray, -1 if none) and the number of rays traced."""
+    the light of a clear ray, -1 if none) and rays (P,) int64, the rays
+    traced per pair."""
     n = cell.size
     visible = np.zeros(n, bool)
     witness = np.full(n, -1, np.int64)
@@ -1216,7 +1227,8 @@ def _test_pairs(tracer, pts_flat, nrms_flat, cell_off, cell, node, layout, extre
     rot_i = (rng.random(n) * n_pts).astype(np.int64)
     rot_j = (rng.random(n) * n_l).astype(np.int64)
     undecided = np.arange(n)
-    m0, step, rays = 0, 1, 0
+    m0, step = 0, 1
+    rays = np.zeros(n, np.int64)
     while undecided.size:
         m1 = m0 + step
         width = np.minimum(total[undecided], m1) - m0               # (U,) rays this round
@@ -1236,7 +1248,7 @@ def _test_pairs(tracer, pts_flat, nrms_flat, cell_off, cell, node, layout, extre
             flat = cell_off[cell[r_pair]] + i
             clear = _clear_rays(tracer, pts_flat[flat], nrms_flat[flat], target[lpos], is_dir[lpos], eps,
                                 max(r_pair.size, 1), ends, lpos)
-            rays += r_pair.size
+            rays[q] += w                                                # (q: distinct pairs)
             hit = np.flatnonzero(clear)
             if hit.size:
                 # first clear ray per pair (r_pair is sorted by pair)

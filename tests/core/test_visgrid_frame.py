@@ -12,7 +12,7 @@ from lightcuts_core.raytrace import Tracer
 from lightcuts_core.render import Renderer, RenderSettings
 from lightcuts_core.visgrid import (VisibilityGrid, cell_samples, false_invisible_rate, flat_cell_ids,
                                     grid_geometry, merged)
-from lightcuts_core.visgrid_frame import PilotFigures, frame_grid
+from lightcuts_core.visgrid_frame import PilotFigures, _Tested, frame_grid
 
 from test_visgrid import MAX_FALSE_RATE
 
@@ -86,6 +86,30 @@ def test_pilot_figures_decide_per_cell():
     none = dataclasses.replace(fig, saving=0.0)
     assert not none.pays(np.array([10 ** 9])).any()
     assert not dataclasses.replace(fig, cost=float("inf")).pays(np.array([10 ** 9])).any()
+
+
+def test_the_build_counts_its_rays_per_cell(partition):
+    """VisibilityGrid.cell_rays: the rays traced for each cell, summing to
+    the build's; a cell pays S_c * L_k rays (S_c >= min_cell_points points,
+    L_k >= lights_per_node lights) for each of its top marks (a marked
+    node whose tested parent is not marked); merged grids keep each cell's."""
+    scene, forest, tracer, surface_cells = partition
+    pick = np.sort(np.random.default_rng(8).choice(surface_cells, 60, replace=False))
+    grid = VisibilityGrid.build(scene, forest, tracer, cells=pick)
+    assert grid.cell_rays.shape == (grid.n_cells,) and int(grid.cell_rays.sum()) == grid.stats["rays"]
+    parent = _Tested.of(scene, forest).parent
+    top = grid.marks.copy()
+    top[:, parent >= 0] &= ~grid.marks[:, parent[parent >= 0]]
+    p = grid.params
+    assert top.sum(axis=1).max() > 0
+    assert np.all(grid.cell_rays >= top.sum(axis=1) * p["min_cell_points"] * p["lights_per_node"])
+    assert np.all(grid.cell_rays >= len(forest.roots))
+    a = VisibilityGrid.build(scene, forest, tracer, cells=pick[::2])
+    m = merged(a, grid)
+    rays = dict(zip(a.cell_flat.tolist(), a.cell_rays.tolist()))
+    for c, r in zip(grid.cell_flat.tolist(), grid.cell_rays.tolist()):
+        rays.setdefault(c, r)
+    assert m.cell_rays.tolist() == [rays[c] for c in m.cell_flat.tolist()]
 
 
 def _frame(scene, width, height):

@@ -2,6 +2,7 @@
 
     python -m tools.bench.first_render [--scenes cube conference-blend conference partitions room area cornell]
                                        [--modes plain adaptive full edit] [--threads N] [--repeat N]
+                                       [--seeds 0 1 ...]
 
 For every scene, one run per row, in this order, each on a fresh Renderer
 (its BVH and light trees are built before the clock starts, the same in
@@ -10,7 +11,8 @@ every row) and, for the grid, a fresh, empty cache folder:
 - ``plain``: the visibility grid off;
 - ``adaptive cold`` / ``adaptive warm``: the adaptive frame grid
   (``RenderSettings.visibility_grid_adaptive``, the default: visgrid_frame.py),
-  first with an empty cache, then again with the cache the first left;
+  first with an empty cache, then again with the cache the first left
+  (``--modes cold``: the cold row alone);
 - ``full cold`` / ``full warm``: the whole grid built before the first pixel
   (the default until this benchmark; ``visibility_grid_adaptive=False``);
 - ``edit: before`` / ``edit: after`` / ``edit: after cold``: the adaptive
@@ -31,7 +33,10 @@ module), ``conference-blend`` (blend_scenes/conference.blend through the
 add-on at 640x480), and the bench_extensions scenes at 320x240
 (``conference``: the OBJ room with 4,000 lights, ``partitions``, ``room``,
 ``area``, ``cornell``). The machine's load average is printed first;
-compare ratios within one run.
+compare ratios within one run. ``--seeds``: every row of a scene again
+with each render seed (``RenderSettings.seed``: the adaptive grid's pilot
+draws its cells with it; the plain row too, for its ratios), printed as
+``scene/seed``.
 """
 
 from __future__ import annotations
@@ -112,6 +117,7 @@ ROWS = {
     "plain": [("plain", dict(visibility_grid=False), False)],
     "adaptive": [("adaptive cold", dict(visibility_grid_adaptive=True), True),
                  ("adaptive warm", dict(visibility_grid_adaptive=True), False)],
+    "cold": [("adaptive cold", dict(visibility_grid_adaptive=True), True)],    # (the cold row alone)
     "full": [("full cold", dict(visibility_grid_adaptive=False), True),
              ("full warm", dict(visibility_grid_adaptive=False), False)],
     # one light moved: its first render with the cache of the scene before
@@ -135,65 +141,74 @@ def _timed(scene, settings, threads):
     return res, wall, cpu
 
 
-def run(names, modes, threads=None, repeat=1, out=sys.stdout):
+def run(names, modes, threads=None, repeat=1, out=sys.stdout, seeds=None):
     load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
     print(f"# first render: load average {load[0]:.1f} {load[1]:.1f} {load[2]:.1f} on {os.cpu_count()} cores; "
           f"wall and CPU seconds of Renderer.render (preprocess included; its CPU seconds in brackets), "
           f"{'one run per row' if repeat == 1 else f'medians of {repeat} runs per row, the modes alternating'}",
           file=out, flush=True)
-    for name in names:
-        scene = SCENES[name]()
+    for scene_name in names:
+        scene = SCENES[scene_name]()
         warm = Renderer(scene, threads=threads)          # (untimed: imports, page faults, the pool's first tiles)
         warm.render(RenderSettings(visibility_grid=False),
                     pixels=np.stack(np.divmod(np.arange(0, scene.width * scene.height, 97), scene.width)[::-1], 1))
         warm.close()
-        runs = {}
-        for _ in range(repeat):
-            for mode in modes:
-                cache_dir = tempfile.mkdtemp(prefix="lightcuts-first-render-")
-                for label, kw, cold in ROWS[mode]:
-                    if label == "edit: after cold":
-                        cache_dir = tempfile.mkdtemp(prefix="lightcuts-first-render-")
-                    if label == "edit: after":
-                        scene_edit = edited(scene)
-                    row_scene = scene_edit if label.startswith("edit: after") else scene
-                    res, wall, cpu = _timed(row_scene, RenderSettings(visibility_cache_dir=cache_dir, **kw), threads)
-                    vf = res.stats.visibility_frame
-                    frame = dataclasses.asdict(vf) if vf is not None else {}
-                    runs.setdefault(label, []).append(dict(
-                        wall=wall, cpu=cpu, pre=res.stats.times.preprocess, pre_cpu=frame.get("seconds", 0.0),
-                        cut=res.stats.cut_mean, frame=frame, grid=res.stats.visibility_grid))
-        med = {label: {k: float(np.median([r[k] for r in rs])) for k in ("wall", "cpu", "pre", "pre_cpu", "cut")}
-               for label, rs in runs.items()}
+        for seed in (seeds or [None]):
+            name = scene_name if seed is None else f"{scene_name}/{seed}"
+            _rows(name, scene, modes, threads, repeat, out, {} if seed is None else dict(seed=seed))
+
+
+def _rows(name, scene, modes, threads, repeat, out, seed_kw):
+    """The rows of one scene (and seed: seed_kw)."""
+    runs = {}
+    for _ in range(repeat):
         for mode in modes:
+            cache_dir = tempfile.mkdtemp(prefix="lightcuts-first-render-")
             for label, kw, cold in ROWS[mode]:
-                m, last = med[label], runs[label][-1]
-                frame = last["frame"]
-                cells = (f"cells {frame.get('cells_in_grid', 0)}/{frame.get('cells_needed', 0)} in grid, "
-                         f"{frame.get('cells_built', 0)} built" if frame
-                         else ("whole grid" if last["grid"] else ""))
-                if frame.get("cells_reused") or frame.get("cells_dropped"):
-                    cells += f", {frame['cells_reused']} reused, {frame['cells_dropped']} dropped"
-                if frame.get("points_reused"):
-                    cells += f", pilot's cuts of {frame['points_reused']} points in the image"
-                ratio = ""
-                if "plain" in med and mode != "plain":
-                    ratio += f" | vs plain wall x{m['wall'] / med['plain']['wall']:.2f} cpu x{m['cpu'] / med['plain']['cpu']:.2f}"
-                if mode == "edit" and label == "edit: after":
-                    c = med["edit: after cold"]
-                    ratio += f" | after/after-cold wall x{m['wall'] / c['wall']:.2f} cpu x{m['cpu'] / c['cpu']:.2f}"
-                    if "adaptive warm" in med:
-                        w = med["adaptive warm"]
-                        ratio += f" | after/warm wall x{m['wall'] / w['wall']:.2f} cpu x{m['cpu'] / w['cpu']:.2f}"
-                elif not cold and mode != "plain":
-                    c = med[ROWS[mode][0][0]]
-                    ratio += f" | cold/warm wall x{c['wall'] / m['wall']:.2f} cpu x{c['cpu'] / m['cpu']:.2f}"
-                pilot = frame.get("pilot") or {}
-                extra = (f" | pilot blocked {pilot['blocked_fraction']:.0%} cost {pilot['cost']:.0f} rays/cell "
-                         f"saving {pilot['saving']:.1f} rays/pt" if pilot and cold else "")
-                pre_cpu = f" ({m['pre_cpu']:.2f} cpu)" if frame else ""
-                print(f"{name:16s} {label:14s} | wall {m['wall']:6.2f} s cpu {m['cpu']:6.2f} s | preprocess "
-                      f"{m['pre']:5.2f} s{pre_cpu} | cut {m['cut']:6.1f} | {cells}{ratio}{extra}", file=out, flush=True)
+                if label == "edit: after cold":
+                    cache_dir = tempfile.mkdtemp(prefix="lightcuts-first-render-")
+                if label == "edit: after":
+                    scene_edit = edited(scene)
+                row_scene = scene_edit if label.startswith("edit: after") else scene
+                res, wall, cpu = _timed(row_scene, RenderSettings(visibility_cache_dir=cache_dir, **kw, **seed_kw),
+                                        threads)
+                vf = res.stats.visibility_frame
+                frame = dataclasses.asdict(vf) if vf is not None else {}
+                runs.setdefault(label, []).append(dict(
+                    wall=wall, cpu=cpu, pre=res.stats.times.preprocess, pre_cpu=frame.get("seconds", 0.0),
+                    cut=res.stats.cut_mean, frame=frame, grid=res.stats.visibility_grid))
+    med = {label: {k: float(np.median([r[k] for r in rs])) for k in ("wall", "cpu", "pre", "pre_cpu", "cut")}
+           for label, rs in runs.items()}
+    for mode in modes:
+        for label, kw, cold in ROWS[mode]:
+            m, last = med[label], runs[label][-1]
+            frame = last["frame"]
+            cells = (f"cells {frame.get('cells_in_grid', 0)}/{frame.get('cells_needed', 0)} in grid, "
+                     f"{frame.get('cells_built', 0)} built" if frame
+                     else ("whole grid" if last["grid"] else ""))
+            if frame.get("cells_reused") or frame.get("cells_dropped"):
+                cells += f", {frame['cells_reused']} reused, {frame['cells_dropped']} dropped"
+            if frame.get("points_reused"):
+                cells += f", pilot's cuts of {frame['points_reused']} points in the image"
+            ratio = ""
+            if "plain" in med and mode != "plain":
+                ratio += f" | vs plain wall x{m['wall'] / med['plain']['wall']:.2f} cpu x{m['cpu'] / med['plain']['cpu']:.2f}"
+            if mode == "edit" and label == "edit: after":
+                c = med["edit: after cold"]
+                ratio += f" | after/after-cold wall x{m['wall'] / c['wall']:.2f} cpu x{m['cpu'] / c['cpu']:.2f}"
+                if "adaptive warm" in med:
+                    w = med["adaptive warm"]
+                    ratio += f" | after/warm wall x{m['wall'] / w['wall']:.2f} cpu x{m['cpu'] / w['cpu']:.2f}"
+            elif not cold and mode != "plain":
+                c = med[ROWS[mode][0][0]]
+                ratio += f" | cold/warm wall x{c['wall'] / m['wall']:.2f} cpu x{c['cpu'] / m['cpu']:.2f}"
+            pilot = frame.get("pilot") or {}
+            extra = (f" | pilot blocked {pilot['blocked_fraction']:.0%} cost {pilot['cost']:.0f} rays/cell "
+                     f"saving {pilot['saving']:.1f} rays/pt"
+                     if pilot and cold else "")
+            pre_cpu = f" ({m['pre_cpu']:.2f} cpu)" if frame else ""
+            print(f"{name:16s} {label:14s} | wall {m['wall']:6.2f} s cpu {m['cpu']:6.2f} s | preprocess "
+                  f"{m['pre']:5.2f} s{pre_cpu} | cut {m['cut']:6.1f} | {cells}{ratio}{extra}", file=out, flush=True)
 
 
 def res_cells(res) -> str:
@@ -206,8 +221,10 @@ def main(argv=None) -> int:
     parser.add_argument("--modes", nargs="+", default=list(ROWS), choices=list(ROWS))
     parser.add_argument("--threads", type=int, default=None)
     parser.add_argument("--repeat", type=int, default=1, help="runs per row (medians), the modes alternating")
+    parser.add_argument("--seeds", type=int, nargs="+", default=None,
+                        help="render seeds: every row of a scene again with each (the pilot's draw of cells)")
     args = parser.parse_args(argv)
-    run(args.scenes, args.modes, args.threads, args.repeat)
+    run(args.scenes, args.modes, args.threads, args.repeat, seeds=args.seeds)
     return 0
 
 
