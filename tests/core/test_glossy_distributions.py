@@ -21,12 +21,12 @@ import numpy as np
 import pytest
 
 from lightcuts_core import microfacet, shader_nodes as sn, testscenes
-from lightcuts_core.bounds import beckmann_d_bound, upper_bound_mg
+from lightcuts_core.bounds import beckmann_d_bound
 from lightcuts_core.render import Renderer, RenderSettings
 from lightcuts_core.shading import ShadingPoints, eval_mg, ggx_mg, ggx_table
 from cut_bounds import assert_within_cut_bound
 from test_bounds import K, directions_in_cones, lights_in_boxes, random_boxes, random_cones, unit
-from test_microfacet import _check, ggx_points
+from test_microfacet import check_directional_bound, check_omni_and_oriented_bounds, ggx_points
 
 P = 12000
 B, AS = microfacet.DIST_BECKMANN, microfacet.DIST_ASHIKHMIN_SHIRLEY
@@ -125,43 +125,14 @@ def test_beckmann_d_bound_holds_on_its_interval():
 @pytest.mark.parametrize("round_", range(2))
 def test_omni_and_oriented_bounds_are_conservative(round_):
     rng = np.random.default_rng(800 + round_)
-    pts = lobe_points(rng, P, far=round_ == 1)
-    bmin, bmax = random_boxes(rng, pts)
-    intensity = rng.random((P, 3)).astype(np.float32)
-    bound = upper_bound_mg("omni", pts, np.arange(P), bmin, bmax)
-    assert np.all(np.isfinite(bound)) and np.all(bound >= 0)
-    pos = lights_in_boxes(rng, bmin, bmax, K)
-    lights = dict(omni_position=pos, omni_spot_axis=np.zeros((P * K, 3), np.float32),
-                  omni_spot_cos_half=np.full(P * K, -2, np.float32), omni_spot_blend=np.zeros(P * K, np.float32))
-    from lightcuts_core.bounds import NodeTable
-    _check("omni", pts, bound, lights, K, intensity, NodeTable(bmin, bmax, intensity), np.arange(P))
-    axis, half, cone_cos = random_cones(rng, P)
-    bound = upper_bound_mg("oriented", pts, np.arange(P), bmin, bmax, axis, cone_cos)
-    lights = dict(oriented_position=pos, oriented_normal=directions_in_cones(rng, axis, half, K))
-    _check("oriented", pts, bound, lights, K, intensity, NodeTable(bmin, bmax, intensity, axis, cone_cos),
-           np.arange(P))
+    check_omni_and_oriented_bounds(rng, lobe_points(rng, P, far=round_ == 1))
 
 
 @pytest.mark.parametrize("widen", [0.0, 8 * (4 * math.pi / 4096) / (2 * math.pi)])
 def test_directional_bound_is_conservative(widen):
-    from lightcuts_core.bounds import NodeTable
     rng = np.random.default_rng(900)
     pts = lobe_points(rng, P)
-    axis, half, _ = random_cones(rng, P)
-    narrow = rng.random(P) < 0.5
-    half[narrow] = rng.uniform(0, 0.05, int(narrow.sum()))
-    peak = rng.random(P) < 0.25                  # cones about the mirror direction (the peak)
-    axis[peak] = pts.mirror[peak]
-    d = directions_in_cones(rng, axis, half, K)
-    box = d.reshape(P, K, 3)
-    bmin, bmax = box.min(1), box.max(1)
-    intensity = rng.random((P, 3)).astype(np.float32)
-    lights = dict(directional_direction=d)
-    if widen > 0:
-        lights["directional_solid_angle"] = np.full(P * K, 4 * math.pi / 4096, np.float32)
-    bound = upper_bound_mg("directional", pts, np.arange(P), bmin, bmax, widen=widen)
-    mg, b = _check("directional", pts, bound, lights, K, intensity, NodeTable(bmin, bmax, intensity),
-                   np.arange(P), widen=widen)
+    mg, b, peak, narrow = check_directional_bound(rng, pts, widen)
     # the bound follows the lobe: at the peak within a small factor for both distributions
     for dist in (B, AS):
         rows = np.repeat(peak & narrow & pts.ggx_lobe & (pts.ggx[:, microfacet.DIST_COLUMN] == dist)

@@ -185,10 +185,10 @@ def _check(kind, pts, bound, lights, k, intensity=None, table=None, nodes=None, 
     return mg, b
 
 
-@pytest.mark.parametrize("round_", range(2))
-def test_ggx_omni_and_oriented_bounds_are_conservative(round_):
-    rng = np.random.default_rng(500 + round_)
-    pts = ggx_points(rng, P, far=round_ == 1)
+def check_omni_and_oriented_bounds(rng, pts):
+    """The omni and oriented bounds of random boxes (random_boxes) around
+    the points pts (P,) are finite and >= M*G of K lights sampled in each
+    box (_check; oriented lights with normals in random cones)."""
     bmin, bmax = random_boxes(rng, pts)
     intensity = rng.random((P, 3)).astype(np.float32)
     bound = upper_bound_mg("omni", pts, np.arange(P), bmin, bmax)
@@ -204,10 +204,17 @@ def test_ggx_omni_and_oriented_bounds_are_conservative(round_):
            np.arange(P))
 
 
-@pytest.mark.parametrize("widen", [0.0, 8 * (4 * math.pi / 4096) / (2 * math.pi)])
-def test_ggx_directional_bound_is_conservative(widen):
-    rng = np.random.default_rng(600)
-    pts = ggx_points(rng, P)
+@pytest.mark.parametrize("round_", range(2))
+def test_ggx_omni_and_oriented_bounds_are_conservative(round_):
+    rng = np.random.default_rng(500 + round_)
+    check_omni_and_oriented_bounds(rng, ggx_points(rng, P, far=round_ == 1))
+
+
+def check_directional_bound(rng, pts, widen):
+    """The directional bound of random direction cones (narrow ones and
+    ones about the mirror direction among them) for the points pts (P,),
+    widened by widen, is >= M*G of K directions sampled in each (_check).
+    Returns (mg, b) of _check and the cones' (P,) bool peak and narrow."""
     axis, half, _ = random_cones(rng, P)
     narrow = rng.random(P) < 0.5
     half[narrow] = rng.uniform(0, 0.05, int(narrow.sum()))
@@ -223,8 +230,15 @@ def test_ggx_directional_bound_is_conservative(widen):
         # every light stands for a sky sample (the widened lobes, shading.widened_a2)
         lights["directional_solid_angle"] = np.full(P * K, 4 * math.pi / 4096, np.float32)
     bound = upper_bound_mg("directional", pts, np.arange(P), bmin, bmax, widen=widen)
-    _check("directional", pts, bound, lights, K, intensity, NodeTable(bmin, bmax, intensity), np.arange(P),
-           widen=widen)
+    mg, b = _check("directional", pts, bound, lights, K, intensity, NodeTable(bmin, bmax, intensity),
+                   np.arange(P), widen=widen)
+    return mg, b, peak, narrow
+
+
+@pytest.mark.parametrize("widen", [0.0, 8 * (4 * math.pi / 4096) / (2 * math.pi)])
+def test_ggx_directional_bound_is_conservative(widen):
+    rng = np.random.default_rng(600)
+    check_directional_bound(rng, ggx_points(rng, P), widen)
 
 
 def _ggx_room(rough=0.3):
