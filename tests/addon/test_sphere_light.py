@@ -99,10 +99,13 @@ def _floor_distance(record, centre):
     return np.where(d[:, 2] < 0, dist, np.inf).reshape(s.height, s.width)
 
 
-def _horizon_render(patch=None):
+def _horizon_render(patch=None, build=None):
+    """Lightcuts' render record of build() (default: the sphere through the
+    floor), 1 spp, error 0.5%, in this process, with the sphere_lights
+    attributes patch {name: value} set during the render."""
     from blender_scenes import render_lightcuts
     from lightcuts_core import sphere_lights
-    scene = sphere_scenes.build_sphere_horizon_scene()
+    scene = (build or sphere_scenes.build_sphere_horizon_scene)()
     scene.render.engine = "LIGHTCUTS"
     props = scene.lightcuts
     props.spp, props.light_budget, props.error, props.use_processes = 1, 4096, 0.005, False
@@ -179,22 +182,7 @@ def test_spot_radius_matches_cycles(addon):
 
 
 def _spot_horizon_render(patch=None):
-    from blender_scenes import render_lightcuts
-    from lightcuts_core import sphere_lights
-    scene = sphere_scenes.build_spot_horizon_scene()
-    scene.render.engine = "LIGHTCUTS"
-    props = scene.lightcuts
-    props.spp, props.light_budget, props.error, props.use_processes = 1, 4096, 0.005, False
-    saved = {name: getattr(sphere_lights, name) for name in (patch or {})}
-    try:
-        for name, value in (patch or {}).items():
-            setattr(sphere_lights, name, value)
-        record = render_lightcuts(scene)
-    finally:
-        for name, value in saved.items():
-            setattr(sphere_lights, name, value)
-    assert record["error"] is None, record["reports"]
-    return record
+    return _horizon_render(patch, sphere_scenes.build_spot_horizon_scene)
 
 
 def test_spot_radius_with_soft_falloff_on_the_horizon_matches_cycles(addon):
