@@ -187,13 +187,16 @@ class Bundle:
     trough_w: np.ndarray
     beckmann_w: np.ndarray
     ashikhmin_w: np.ndarray
+    # (P,) the luminance of the refraction weights (smooth and rough) that
+    # take no Fresnel transmittance (the Refraction BSDF, add_dielectric)
+    t_free_w: np.ndarray
 
     @staticmethod
     def zeros(n: int) -> "Bundle":
         z3 = lambda: np.zeros((n, 3), np.float32)  # noqa: E731
         z1 = lambda: np.zeros(n, np.float32)  # noqa: E731
         return Bundle(z3(), z3(), z3(), z3(), z3(), z3(), z1(), z1(), z1(), z1(), z3(), z3(), z3(), z3(), z3(),
-                      z1(), z1(), z3(), z1(), z1(), z1(), z1())
+                      z1(), z1(), z3(), z1(), z1(), z1(), z1(), z1())
 
     def scaled(self, w: np.ndarray) -> "Bundle":
         w = np.asarray(w, np.float32)
@@ -240,7 +243,7 @@ class Bundle:
         self.normal_sum = self.normal_sum + np.maximum(colour @ LUMINANCE, 0)[:, None] * normal
 
     def add_rough_dielectric(self, ctx, refraction, reflection, ior, roughness, normal, multiscatter=True,
-                             fss=None) -> None:
+                             fss=None, fresnel=True) -> None:
         """A rough dielectric interface (dielectric.py) of refraction and
         reflection colours (P,3), index ior (P,), roughness (P,): points
         of roughness <= surface.MIRROR_ROUGHNESS are a smooth interface
@@ -250,7 +253,8 @@ class Bundle:
         glass's multiscatter weight at the view (dielectric.glass_weight;
         fss (P,3) its colour, default the refraction colour; 1 without
         multiscatter), eta = ior through the front face, 1 / ior through
-        the back (the hit's geometric normal against the view)."""
+        the back (the hit's geometric normal against the view). fresnel
+        False: the refraction takes no Fresnel transmittance (add_dielectric)."""
         from . import dielectric
         from .surface import MIRROR_ROUGHNESS
         refraction = np.asarray(refraction, np.float32)
@@ -258,10 +262,11 @@ class Bundle:
         rough = np.clip(np.asarray(roughness, np.float64), 0, 1)
         smooth = rough <= MIRROR_ROUGHNESS
         if smooth.all():
-            self.add_dielectric(refraction, reflection, ior, normal)
+            self.add_dielectric(refraction, reflection, ior, normal, fresnel)
             return
         s1 = smooth.astype(np.float32)
-        self.add_dielectric(refraction * s1[:, None], reflection * s1[:, None], ior, normal * s1[:, None])
+        self.add_dielectric(refraction * s1[:, None], reflection * s1[:, None], ior, normal * s1[:, None],
+                            fresnel)
         r1 = 1.0 - s1
         front = np.einsum("ij,ij->i", np.asarray(ctx.geo_normal, np.float32), ctx.incoming) >= 0
         eta = np.where(front, ior, 1.0 / np.maximum(ior, 1e-6))
@@ -278,11 +283,20 @@ class Bundle:
         lum = np.maximum(t @ LUMINANCE, 0)
         self.trough_w = self.trough_w + lum
         self.trough_sum = self.trough_sum + lum * rough
+        if not fresnel:
+            self.t_free_w = self.t_free_w + lum
         wi = np.maximum((t + w * reflection) @ LUMINANCE, 0)     # (the IOR: shared with smooth interfaces)
         self.ior_w = self.ior_w + wi
         self.ior_sum = self.ior_sum + wi * ior
 
-    def add_dielectric(self, refraction, reflection, ior, normal) -> None:
+    def add_dielectric(self, refraction, reflection, ior, normal, fresnel=True) -> None:
+        """A smooth interface: refraction and reflection weights (P,3), ior
+        (P,). fresnel False (Cycles' Refraction BSDF, MicrofacetFresnel::NONE
+        of a refraction-only closure: transmittance 1, 0 at total internal
+        reflection, no reflection): the refraction takes no (1 - F)."""
+        refraction = np.asarray(refraction, np.float32)
+        if not fresnel:
+            self.t_free_w = self.t_free_w + np.maximum(refraction @ LUMINANCE, 0)
         self.transmission = self.transmission + refraction
         self.transmission_reflection = self.transmission_reflection + reflection
         w = np.maximum((refraction + reflection) @ LUMINANCE, 0)
@@ -317,6 +331,9 @@ class Terms:
     # (surface.SurfaceSample's; None: none)
     rough_transmission: np.ndarray | None = None
     transmission_roughness: np.ndarray | None = None
+    # (P,) the part of the refraction weights taking the Fresnel
+    # transmittance 1 - F (surface.SurfaceSample's; None: all)
+    transmission_fresnel: np.ndarray | None = None
 
 
 def resolve(bundle: Bundle, shading_normal: np.ndarray) -> Terms:
@@ -362,6 +379,10 @@ def resolve(bundle: Bundle, shading_normal: np.ndarray) -> Terms:
         rough_t = np.clip(bundle.rough_transmission * cover, 0, None).astype(np.float32)
         t_rough = np.where(bundle.trough_w > 0, bundle.trough_sum / np.maximum(bundle.trough_w, 1e-30),
                            0).astype(np.float32)
+    # q = 1 - (weight without Fresnel) / (all refraction weight), luminances
+    t_all = np.maximum(bundle.transmission @ LUMINANCE, 0) + np.maximum(bundle.rough_transmission @ LUMINANCE, 0)
+    t_fresnel = np.where(t_all > 0, np.clip(1 - bundle.t_free_w / np.maximum(t_all, 1e-30), 0, 1),
+                         1).astype(np.float32)
     return Terms(
         diffuse=np.clip(bundle.diffuse * cover, 0, 1).astype(np.float32),
         specular=specular,
@@ -375,6 +396,7 @@ def resolve(bundle: Bundle, shading_normal: np.ndarray) -> Terms:
         ior=np.maximum(ior, 1.0).astype(np.float32),
         rough_transmission=rough_t,
         transmission_roughness=t_rough,
+        transmission_fresnel=t_fresnel,
     )
 
 
@@ -1117,16 +1139,18 @@ def _transparent(ctx, args, p):
 
 @_op("dielectric", 1)
 def _dielectric(ctx, args, p):
-    """Glass (params reflect True) or Refraction BSDF: args colour, ior,
-    normal[, roughness] (Bundle.add_rough_dielectric; params "multiscatter":
-    Blender's Multiscatter GGX, default True)."""
+    """Glass (params reflect True) or Refraction BSDF (reflect False): args
+    colour, ior, normal[, roughness] (Bundle.add_rough_dielectric; params
+    "multiscatter": Blender's Multiscatter GGX, default True). The
+    Refraction BSDF's refraction takes no Fresnel factor (Cycles 5.0.1:
+    bsdf_microfacet_ggx_refraction_setup, MicrofacetFresnel::NONE)."""
     n = ctx.n
     c = np.clip(_v(args[0], n), 0, None)
     b = Bundle.zeros(n)
     rough = _f(args[3], n) if len(args) > 3 and args[3] is not None else np.zeros(n, np.float32)
     b.add_rough_dielectric(ctx, c, c if p.get("reflect", True) else np.zeros_like(c),
                            np.maximum(_f(args[1], n), 1.0), rough, _normal_arg(ctx, args[2]),
-                           multiscatter=bool(p.get("multiscatter", True)))
+                           multiscatter=bool(p.get("multiscatter", True)), fresnel=bool(p.get("reflect", True)))
     return b,
 
 

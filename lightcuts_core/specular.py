@@ -16,15 +16,16 @@ throughput beta, with the surface's coverage ``alpha``, into
 - a dielectric (Cycles' sharp Glass BSDF, Principled transmission):
   with the Fresnel reflectance F = fresnel_dielectric(cos_i, eta),
   ``beta * alpha * transmission_reflection * F`` reflects and
-  ``beta * alpha * transmission * (1 - F)`` refracts (Snell; eta = ior
+  ``beta * alpha * transmission * (1 - q F)`` refracts (Snell; eta = ior
   entering through the front face, 1 / ior leaving; total internal
-  reflection refracts nothing);
+  reflection refracts nothing; q = surface.SurfaceSample.transmission_
+  fresnel, 0 for the Refraction BSDF, whose refraction takes no Fresnel);
 - a rough dielectric (roughness above surface.MIRROR_ROUGHNESS:
   dielectric.py): its reflection is the point's GGX lobe (the glossy rays
   below); its refraction N = max(1, glossy_samples) rays at a path's first
   glossy or rough bounce (one later, through GLOSSY_ROULETTE), through
   microfacets sampled from the view's visible normals, each of weight
-  ``beta * alpha * rough_transmission * (1 - F(wo.h)) G2 / G1(wo) / N``
+  ``beta * alpha * rough_transmission * (1 - q F(wo.h)) G2 / G1(wo) / N``
   (_rough_refraction_rays); they see what a refraction sees (the lights'
   shapes, emission, the world: no light shades the BTDF);
 - a transparent ray, ``beta * (1 - alpha)``, straight on (alpha-cut cards,
@@ -618,6 +619,9 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
         eta = np.where(entering[rows], ior, 1.0 / ior)        # n_t / n_i
         cos_i = np.clip(-(dd * nn).sum(1), 0.0, 1.0)
         f = fresnel_dielectric(cos_i, eta)
+        # (1 - q F): q the part of the refraction taking Fresnel (surface.py)
+        tf = getattr(surf, "transmission_fresnel", None)
+        qf = f if tf is None else f * tf[rows].astype(np.float64)
         # Reflection: F of the interface's reflection weight (Glass BSDF:
         # its colour, as the refraction's; Principled: untinted).
         rw = coverage * getattr(surf, "transmission_reflection", surf.transmission)
@@ -634,7 +638,7 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
             t = dd[k] / eta[k, None] + (cos_i[k] / eta[k] - cos_t)[:, None] * nn[k]
             t /= np.linalg.norm(t, axis=1, keepdims=True)
             rk = rows[k]
-            add(rk, tw[rk] * (1 - f[k])[:, None], t,
+            add(rk, tw[rk] * (1 - qf[k])[:, None], t,
                 (g[rk], tr[rk] + 1, tp[rk], b[rk] + 1),
                 (tr[rk] + 1 <= limits.transmission) & (b[rk] + 1 <= limits.max_bounces), False,
                 AREA_TRANSMISSION, _PATH_REFRACT)
@@ -648,7 +652,7 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
         if rows.size:
             r, j, w, dd, pdf = _rough_refraction_rays(
                 rows, split, path, d, n, ng, entering, surf.ior, surf.transmission_roughness, rough_t, coverage,
-                max(1, int(limits.glossy_samples)))
+                max(1, int(limits.glossy_samples)), getattr(surf, "transmission_fresnel", None))
             add(r, w, dd, (g[r], tr[r] + 1, tp[r], b[r] + 1),
                 (tr[r] + 1 <= limits.transmission) & (b[r] + 1 <= limits.max_bounces), False, AREA_TRANSMISSION,
                 _PATH_ROUGH + j.astype(np.uint64), ray_split=np.ones(r.size, bool), ray_pdf=pdf)
@@ -838,7 +842,8 @@ def _glossy_rays(rows, split, path, d, n, ng, ggx, coverage, n_samples, others=N
             np.concatenate(out_pdf))
 
 
-def _rough_refraction_rays(rows, split, path, d, n, ng, entering, ior, roughness, colour, coverage, n_samples):
+def _rough_refraction_rays(rows, split, path, d, n, ng, entering, ior, roughness, colour, coverage, n_samples,
+                           fresnel=None):
     """Refraction rays of the hits ``rows`` through their rough dielectric
     interfaces (dielectric.py): N = n_samples each where the path has not
     split yet (split (H,) bool), else one through the Russian roulette
@@ -846,7 +851,10 @@ def _rough_refraction_rays(rows, split, path, d, n, ng, entering, ior, roughness
     shading and geometric normals; entering (H,) bool the ray hit the front
     face (eta = ior, else 1 / ior); ior, roughness (H,); colour (H,3) the
     refraction weight (surface.SurfaceSample.rough_transmission); coverage
-    (H,3) beta alpha; path (H,) uint64 the path ids.
+    (H,3) beta alpha; path (H,) uint64 the path ids; fresnel (H,) q the
+    part of the weight taking the Fresnel transmittance (surface.py; None:
+    1): F below stands for q F (q = 0, the Refraction BSDF: weight G2 /
+    G1(wo), lobe pdf 1, as Cycles' refraction-only closure).
 
     Per ray: h from the view's visible normals (microfacet.sample_vndf,
     stratified as the glossy rays, their own ids), wt its refraction, weight
@@ -880,6 +888,8 @@ def _rough_refraction_rays(rows, split, path, d, n, ng, entering, ior, roughness
         wt, ok = dielectric.refract(wo, hw, eta)
         c_o = (wo * hw).sum(1)
         f = np.clip(fresnel_dielectric(np.clip(c_o, 0, 1), eta), 0, 1)
+        if fresnel is not None:
+            f = f * fresnel[r].astype(np.float64)                # q F (the docstring)
         cos_t = (wt * nn).sum(1)
         w = dielectric.refraction_weight(a2, cos_o, cos_t, f)
         pdf = dielectric.refraction_pdf(a2, cos_o, h[:, 2], c_o, (wt * hw).sum(1), eta, f)

@@ -36,6 +36,13 @@ Per hit point (``SurfaceSample``, structure of arrays, P points):
   Principled transmission weight t (metallic m): reflection (1-m) t,
   refraction (1-m) t sqrt(Base Color) (Cycles' transmission tint).
   Refraction BSDF of colour C: C and 0 (no reflection).
+- ``transmission_fresnel (P,)`` q in [0, 1]: the part of the refraction
+  weights (smooth and rough) that takes the Fresnel transmittance; the
+  refraction carries ``(1 - q F)`` where the text says ``(1 - F)``. 1 for
+  the Glass BSDF and Principled transmission; 0 for the Refraction BSDF
+  (Cycles 5.0.1: bsdf_microfacet_ggx_refraction_setup sets
+  MicrofacetFresnel::NONE, and microfacet_fresnel gives a refraction-only
+  closure transmittance 1, 0 at total internal reflection).
 - ``rough_transmission (P,3)``, ``transmission_roughness (P,)`` (None:
   none): a rough dielectric interface (roughness above MIRROR_ROUGHNESS;
   lightcuts_core/dielectric.py): its refraction weight (the colour times
@@ -119,6 +126,7 @@ class SurfaceSample:
     ggx: np.ndarray | None = None   # (P,14) GGX lobes (shading.ShadingPoints.ggx); None: none
     rough_transmission: np.ndarray | None = None      # (P,3) (the module docstring); None: none
     transmission_roughness: np.ndarray | None = None  # (P,)
+    transmission_fresnel: np.ndarray | None = None    # (P,) (the module docstring); None: 1
 
     def __len__(self) -> int:
         return int(self.alpha.shape[0])
@@ -257,6 +265,7 @@ def evaluate_surface(scene, hit: SurfaceHit) -> SurfaceSample:
         transmission=np.take(scene.mat_transmission, mat, axis=0),
         ior=np.take(scene.mat_ior, mat),
         transmission_reflection=np.take(scene.mat_transmission_reflection, mat, axis=0),
+        transmission_fresnel=np.take(scene.mat_transmission_fresnel, mat).astype(np.float32),
     )
     programs = _programs(scene)
     if not programs or len(hit) == 0:
@@ -282,6 +291,8 @@ def evaluate_surface(scene, hit: SurfaceHit) -> SurfaceSample:
         for name in ("diffuse", "specular", "exponent", "normal", "alpha", "emission", "transmission",
                      "transmission_reflection", "ior"):
             getattr(sample, name)[rows] = getattr(terms, name)
+        if terms.transmission_fresnel is not None:
+            sample.transmission_fresnel[rows] = terms.transmission_fresnel
         if terms.ggx is not None:
             if sample.ggx is None:
                 sample.ggx = np.zeros((len(hit), terms.ggx.shape[1]), np.float32)

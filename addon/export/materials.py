@@ -91,6 +91,7 @@ class MaterialInfo:
     transmission: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3, np.float32))
     transmission_reflection: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3, np.float32))
     ior: float = 1.5
+    transmission_fresnel: float = 1.0  # the part of the refraction taking 1 - F (0: Refraction BSDF)
     program: object = None  # shader_nodes.Program when the material varies per point
 
 
@@ -160,6 +161,8 @@ def _info_from_terms(info: MaterialInfo, terms, row=None) -> None:
         info.transmission = np.clip(info.transmission + pick(terms.rough_transmission), 0, 1).astype(np.float32)
     info.transmission_reflection = pick(terms.transmission_reflection).astype(np.float32)
     info.ior = float(pick(terms.ior))
+    if getattr(terms, "transmission_fresnel", None) is not None:
+        info.transmission_fresnel = float(pick(terms.transmission_fresnel))
 
 
 # A varying program's constants (mat_* arrays: the fallbacks for consumers
@@ -297,7 +300,8 @@ class MaterialTable:
     def surface_arrays(self) -> dict:
         """The Scene's optional per-material surface terms (surface.py):
         mat_alpha (M,), mat_emission (M,3), mat_transmission (M,3),
-        mat_transmission_reflection (M,3), mat_ior (M,)."""
+        mat_transmission_reflection (M,3), mat_ior (M,),
+        mat_transmission_fresnel (M,)."""
         return {
             "mat_alpha": np.array([m.alpha for m in self.infos], np.float32),
             "mat_emission": np.array([m.emission for m in self.infos], np.float32).reshape(-1, 3),
@@ -305,6 +309,7 @@ class MaterialTable:
             "mat_transmission_reflection": np.array([m.transmission_reflection for m in self.infos],
                                                     np.float32).reshape(-1, 3),
             "mat_ior": np.array([m.ior for m in self.infos], np.float32),
+            "mat_transmission_fresnel": np.array([m.transmission_fresnel for m in self.infos], np.float32),
         }
 
     def arrays(self):

@@ -144,6 +144,38 @@ def test_glass_refraction_and_rough_glass(addon):
     assert any("'Lens'" in w and "BECKMANN" in w for w in warnings), warnings
 
 
+def test_refraction_bsdf_takes_no_fresnel(addon):
+    """Cycles 5.0.1's Refraction BSDF is a refraction-only closure without
+    Fresnel (bsdf_microfacet_ggx_refraction_setup: MicrofacetFresnel::NONE):
+    its refraction is exported with transmission_fresnel 0, smooth (the
+    material's constant) and rough (per point), where a Glass BSDF's is 1."""
+    mat, nt, out = _material("Lens")
+    refr = _node(nt, 'ShaderNodeBsdfRefraction', Color=(1.0, 1.0, 1.0, 1.0), IOR=1.6)
+    nt.links.new(refr.outputs[0], out.inputs["Surface"])
+    info, _ = _convert(mat)
+    assert info.transmission_fresnel == 0.0
+    from lightcuts_addon.export.materials import MaterialTable
+    table = MaterialTable()
+    table.infos.append(info)
+    assert table.surface_arrays()["mat_transmission_fresnel"].tolist() == [1.0, 0.0]   # (the default surface)
+    refr.distribution = 'GGX'
+    refr.inputs["Roughness"].default_value = 0.3
+    info, _ = _convert(mat)
+    assert info.program is not None
+    from lightcuts_core import shader_nodes
+    n = 2
+    z = np.tile(np.array([[0.0, 0.0, 1.0]], np.float32), (n, 1))
+    view = np.tile(np.array([[0.6, 0.0, 0.8]], np.float32), (n, 1))
+    ctx = shader_nodes.Context(n, np.zeros((n, 3), np.float32), z, z, view, None, lambda name: None)
+    terms = shader_nodes.evaluate(info.program, ctx)
+    assert np.all(terms.rough_transmission > 0)
+    np.testing.assert_array_equal(terms.transmission_fresnel, 0)
+    glass_mat, gnt, gout = _material("Window")
+    glass = _node(gnt, 'ShaderNodeBsdfGlass', Color=(1.0, 1.0, 1.0, 1.0), IOR=1.6, Roughness=0.0)
+    gnt.links.new(glass.outputs[0], gout.inputs["Surface"])
+    assert _convert(glass_mat)[0].transmission_fresnel == 1.0
+
+
 def test_mix_shader_transparent_and_diffuse(addon):
     """Mix(Transparent, Diffuse C, Fac f) = (1-f) Transparent + f Diffuse:
     alpha f, diffuse C (the covered part)."""

@@ -648,3 +648,64 @@ def test_lightcuts_at_error_zero_equals_the_reference_with_rough_glass(block_cut
     assert np.abs(ref.radiance - smooth.radiance).mean() > 0.01 * smooth.radiance.mean()
     np.testing.assert_allclose(lc.radiance, ref.radiance, rtol=2e-5, atol=1e-7)
     np.testing.assert_allclose(lc.emission, ref.emission)
+
+
+def _refraction_program(colour, rough, ior=1.5):
+    """The node program JSON of a Refraction BSDF (shader_nodes' dielectric
+    op, reflect False; Blender's Refraction BSDF has no Multiscatter GGX)."""
+    from lightcuts_core import shader_nodes as sn
+    return sn.Program([sn.Op("dielectric", 0, [list(colour), [ior], None, [rough]],
+                             {"reflect": False, "multiscatter": False})], 1, 0).to_json()
+
+
+def test_refraction_bsdf_pane_transmits_without_fresnel():
+    """A smooth Refraction BSDF slab (ior 1.5) before the sunlit wall shows
+    the wall unattenuated, where a Glass BSDF shows it times (1 - F)^2:
+    Cycles 5.0.1's refraction-only closure has no Fresnel
+    (bsdf_microfacet_ggx_refraction_setup: MicrofacetFresnel::NONE, whose
+    transmittance in microfacet_fresnel is 1, 0 at total internal
+    reflection)."""
+    scene = _pane_scene(1.5)
+    scene.mat_program = ("", _refraction_program((1, 1, 1), 0.0))
+    res = render(scene.validate(), glossy_bounces=0)
+    wall = render(_pane_scene(1.5, transmission=0.0, alpha=0.0), glossy_bounces=0)
+    glass = render(_pane_scene(1.5), glossy_bounces=0)
+    lit = wall.radiance[..., 0] > 0
+    from lightcuts_core.camera import generate_rays
+    ys, xs = np.divmod(np.arange(W * H), W)
+    _, d = generate_rays(scene, xs + 0.5, ys + 0.5)
+    t_front = (1.0 - (-2.0)) / d[:, 1]
+    hit = d * t_front[:, None] + np.array([0.3, -2.0, 1.1])
+    through = ((np.abs(hit[:, 0]) < 0.9) & (np.abs(hit[:, 2] - 1) < 0.9)).reshape(H, W) & lit
+    assert through.sum() > 200
+    np.testing.assert_allclose(res.radiance[through], wall.radiance[through], rtol=1e-4)
+    assert np.all(glass.radiance[through] < 0.95 * wall.radiance[through])
+
+
+def test_rough_refraction_bsdf_rays_take_no_fresnel():
+    """The rough refraction rays of a Refraction BSDF (transmission_fresnel
+    q = 0) weigh G2 / G1(wo) = (1 + L(wo)) / (1 + L(wo) + L(wt)) each, a
+    Glass BSDF's (q = 1) (1 - F(wo.h)) times that, h the refraction's half
+    vector -(eta wt + wo) (Cycles: bsdf_microfacet_eval, is_transmission)."""
+    from lightcuts_core import dielectric, specular
+    k = 64
+    rng = np.random.default_rng(3)
+    d = np.column_stack([rng.uniform(-0.6, 0.6, k), rng.uniform(-0.6, 0.6, k), -np.ones(k)])
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    n = np.tile([0.0, 0.0, 1.0], (k, 1))
+    args = (np.arange(k), np.zeros(k, bool), np.arange(k, dtype=np.uint64) * 7919, d, n, n, np.ones(k, bool),
+            np.full(k, 1.5, np.float32), np.full(k, 0.4, np.float32), np.ones((k, 3), np.float32),
+            np.ones((k, 3)), 4)
+    r0, j0, w0, t0, pdf0 = specular._rough_refraction_rays(*args, np.zeros(k, np.float32))
+    r1, j1, w1, t1, pdf1 = specular._rough_refraction_rays(*args, np.ones(k, np.float32))
+    assert r0.size > 100
+    np.testing.assert_array_equal(r0, r1)
+    np.testing.assert_allclose(t0, t1)
+    a2 = np.full(r0.size, 0.4 ** 4)
+    g = dielectric.refraction_weight(a2, -d[r0, 2], t0[:, 2], np.zeros(r0.size))
+    np.testing.assert_allclose(w0, np.repeat(g[:, None], 3, axis=1) / 4, rtol=1e-9)
+    h = -(1.5 * t0 - d[r0])
+    h /= np.linalg.norm(h, axis=1, keepdims=True)
+    f = fresnel_dielectric(np.clip((-d[r0] * h).sum(1), 0, 1), np.full(r0.size, 1.5))
+    np.testing.assert_allclose(w1[:, 0], w0[:, 0] * (1 - f), rtol=1e-6)
+    assert np.all(pdf1 <= pdf0)
