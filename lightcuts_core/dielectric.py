@@ -14,6 +14,10 @@ eta = n_t / n_i (ior entering the front face, 1 / ior leaving it):
     refraction  wt = -wo / eta + ((wo.h) / eta - cos_t) h,  cos_t^2 = 1 - (1 - (wo.h)^2) / eta^2,
                                                     weight (1-F) W G2 / G1(wo)
 
+(the Refraction BSDF, Cycles' refraction-only closure with
+MicrofacetFresnel::NONE: no reflection, refraction weight W G2 / G1(wo),
+F = 0 but for total internal reflection, W = 1: Cycles calls no energy
+preservation for it; specular.py's transmission_fresnel q = 0 scales F)
 for h sampled from the visible normals of the view (microfacet.sample_vndf;
 weight = eval / pdf of both lobes summed), G2 / G1(wo) = (1 + Lambda(wo)) /
 (1 + Lambda(wo) + Lambda(w)). The reflection is the GGX lobe of Fresnel
