@@ -191,6 +191,11 @@ def cycles_settings(scene, samples: int, seed: int = 1, threads: int = 2):
 # area light facing down 1 cm below the ceiling of radiance 12 W/(sr m^2),
 # i.e. power P = L A pi. The front wall (y = 0) closes the room behind the
 # camera. Rendered by Cycles with diffuse bounces (cycles_settings_bounces).
+# Light Paths > Transparent is Blender's default 8, set on the scene, so the
+# reference and the engine's render read the same value: Cycles counts each
+# light a bounce ray hits as a transparent bounce and at 0 the area light's
+# shape would absorb the bounces that reach it from below (the ceiling above
+# it unlit through it), while the engine's VPLs pass every light.
 CORNELL_WIDTH, CORNELL_HEIGHT = 96, 72
 CORNELL_MATERIALS = {"white": (0.725, 0.71, 0.68), "red": (0.63, 0.065, 0.05), "green": (0.14, 0.45, 0.091)}
 CORNELL_SINK = 0.01
@@ -198,6 +203,7 @@ CORNELL_BOXES = (((0.35, 0.45, -CORNELL_SINK), (0.95, 1.05, 0.6)),     # short b
                  ((1.05, 0.90, -CORNELL_SINK), (1.65, 1.50, 1.2)))     # tall box
 CORNELL_LIGHT = dict(center=(1.0, 1.0, 1.99), size=0.5, radiance=12.0)
 CORNELL_BOUNCES = 4
+CORNELL_TRANSPARENT_BOUNCES = 8      # Blender's default Light Paths > Transparent
 
 
 def _closed_box(lo, hi, inward=False):
@@ -251,6 +257,7 @@ def build_cornell(width=CORNELL_WIDTH, height=CORNELL_HEIGHT):
     power = c["radiance"] * c["size"] ** 2 * math.pi      # P = L A pi (Cycles' area convention)
     # the default area light faces -Z (down); out of the camera's view anyway
     _light(scene, "CornellLight", "AREA", c["center"], power, shape="SQUARE", size=c["size"])
+    scene.cycles.transparent_max_bounces = CORNELL_TRANSPARENT_BOUNCES   # read by the engine too
     bpy.context.view_layer.update()
     return scene
 
@@ -258,5 +265,9 @@ def build_cornell(width=CORNELL_WIDTH, height=CORNELL_HEIGHT):
 def cycles_settings_bounces(scene, samples: int, seed: int = 1, threads: int = 2,
                             diffuse_bounces: int = CORNELL_BOUNCES):
     """cycles_settings with ``diffuse_bounces`` diffuse bounces after the
-    camera hit (max_bounces the same; glossy, transmission, volume 0)."""
-    return _cycles_settings(scene, samples, seed, threads, diffuse_bounces=diffuse_bounces)
+    camera hit (max_bounces the same; glossy, transmission, volume 0) and
+    the scene's own Light Paths > Transparent (build_cornell's
+    CORNELL_TRANSPARENT_BOUNCES), as the Lightcuts engine reads it."""
+    transparent = int(scene.cycles.transparent_max_bounces)
+    return _cycles_settings(scene, samples, seed, threads, diffuse_bounces=diffuse_bounces,
+                            transparent_bounces=transparent)

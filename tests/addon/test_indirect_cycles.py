@@ -5,8 +5,10 @@ by engine 'LIGHTCUTS' with ``use_indirect = True`` and every other setting
 at its default (error 0.02, light budget 4,096, automatic VPL budget
 8 x 4,096 = about 33,000 VPLs, automatic clamp 2% of the scene diagonal,
 4 bounces) and compared with tests/data/cycles_cornell.exr: Cycles with
-4 diffuse bounces, rendered once by ``tests/data/make_cycles_refs.py
-cornell`` (its per-pixel noise estimate is in the EXR header). Over the
+4 diffuse bounces and the scene's Light Paths > Transparent 8 (Blender's
+default, read by the engine too: bounce rays pass the area light), rendered
+once by ``tests/data/make_cycles_refs.py cornell`` (its per-pixel noise
+estimate is in the EXR header). Over the
 pixels whose reference luminance exceeds 1% of the mean:
 
 - the issue's target, mean relative luminance error <= 5%; the bias
@@ -78,6 +80,9 @@ def _render(addon, path, use_indirect):
     engine = importlib.import_module(addon.__name__ + ".engine")
     record = engine.LAST_RENDER
     assert record.get("error") is None, record.get("reports")
+    # the reference's Light Paths > Transparent (make_cycles_refs.py renders the scene's own)
+    assert scene.cycles.transparent_max_bounces == matched_scenes.CORNELL_TRANSPARENT_BOUNCES
+    assert not [m for _, m in record["reports"] if "Transparent" in m], record["reports"]
     assert os.path.exists(path)
     return record["stats"], read_multilayer_exr(path)
 

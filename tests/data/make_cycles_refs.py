@@ -15,8 +15,9 @@ Kind "cornell" (issue 4, indirect light): the closed Cornell room of
 matched_scenes.build_cornell with diffuse interreflection
 (matched_scenes.cycles_settings_bounces: diffuse bounces = max bounces = 4,
 as the Lightcuts engine's default indirect_bounces; glossy and transmission
-0; no clamping; the same pixel-centre filter), written as
-tests/data/cycles_cornell.exr.
+0; Light Paths > Transparent the scene's own, Blender's default 8, as the
+engine reads it, so bounce rays pass the area light; no clamping; the same
+pixel-centre filter), written as tests/data/cycles_cornell.exr.
 """
 
 from __future__ import annotations
