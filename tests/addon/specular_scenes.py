@@ -13,6 +13,8 @@ reads the same limits from ``scene.cycles``.
 Kinds:
 - ``glass_sphere``: a smooth Glass BSDF sphere (IOR 1.45) in front of the lit wall.
 - ``glass_pane``: a 3 cm thick Glass BSDF window pane (IOR 1.5) before the wall.
+- ``refraction_pane``: glass_pane's pane as a Refraction BSDF (no
+  reflection, no Fresnel: Cycles' refraction-only closure).
 - ``mirror``: a Glossy BSDF of roughness 0 (a perfect mirror) showing the boxes.
 - ``metal``: a Principled metal (metallic 1, roughness 0.05) reflecting an area light.
 - ``leaf``: a Principled card of Alpha 0.35 before the wall (its shadow transparent).
@@ -56,7 +58,8 @@ import matched_scenes as ms
 from tools.bench.cycles_reference import cycles_settings as _cycles_settings
 
 KINDS = ("glass_sphere", "glass_pane", "mirror", "metal", "leaf", "screen", "glossy_sky", "leaf_texture",
-         "sphere_mirror", "glossy_env", "sun_mirror", "glossy_floor", "rough_glass_pane", "rough_glass_sphere")
+         "sphere_mirror", "glossy_env", "sun_mirror", "glossy_floor", "rough_glass_pane", "rough_glass_sphere",
+         "refraction_pane")
 # Built and measured (tools/bench/bench_rough_glass.py) but not matched by
 # test_specular_cycles: the lamp's light through the rough glass's BTDF is
 # not rendered yet (a warning says so)
@@ -237,6 +240,10 @@ def build_scene(kind: str):
         _sphere(scene, "GlassSphere", glass, (0.1, -1.2, 0.75), 0.7)
     elif kind == "glass_pane":
         glass = _material("Pane", "ShaderNodeBsdfGlass", Color=(0.95, 1.0, 0.97), Roughness=0.0, IOR=1.5)
+        _box(scene, "Pane", glass, (-1.2, -1.6, 0.2), (1.2, -1.57, 1.8))
+    elif kind == "refraction_pane":
+        glass = _material("RefractionPane", "ShaderNodeBsdfRefraction", Color=(0.95, 1.0, 0.97), Roughness=0.0,
+                          IOR=1.5)
         _box(scene, "Pane", glass, (-1.2, -1.6, 0.2), (1.2, -1.57, 1.8))
     elif kind in ("rough_glass_pane", "rough_glass_backlit"):
         glass = _material("FrostedPane", "ShaderNodeBsdfGlass", Color=(0.95, 1.0, 0.97), Roughness=ROUGH_GLASS,

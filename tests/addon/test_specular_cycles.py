@@ -11,6 +11,7 @@ luminance exceeds 1% of the mean:
 
 - mean relative luminance error <= 3% (1.5% for glossy_sky);
 - no spikes: no pixel brighter than Cycles' brightest by more than 10%;
+- refraction_pane (a Refraction BSDF): |bias| <= 0.5%;
 - glossy_env, the same cube under an image world: the largest 4x4 block's
   error <= 5% (its sky's lights widen the lobes they light by the solid
   angle each stands for, lightcuts_core/envmap.envmap_lights);
@@ -58,6 +59,9 @@ BUDGETS = {"glossy_env": 1024}
 ERROR = {"glossy_sky": 0.01, "glossy_env": 0.01}
 # Glossy Samples per kind (the engine's default otherwise): the glossy floor's
 # light is its glossy bounce, whose noise at spp 1 the samples average.
+# |bias| bound per kind: the Refraction BSDF pane, whose refraction without
+# Fresnel (Cycles' refraction-only closure) is 2.7% brighter than with (1-F)^2
+MAX_BIAS = {"refraction_pane": 0.005}
 GLOSSY_SAMPLES = {"glossy_floor": 32, "rough_glass_pane": 32, "rough_glass_sphere": 32, "rough_glass_backlit": 32}
 
 
@@ -114,6 +118,8 @@ def test_specular_paths_match_cycles(kind, addon, tmp_path):
     assert stats["pixels"] > 1000
     assert stats["mean_rel_err"] <= MEAN_REL_ERR.get(kind, DEFAULT_MEAN_REL_ERR), stats
     assert y.max() <= SPIKE * yr.max(), (y.max(), yr.max())
+    if kind in MAX_BIAS:
+        assert abs(stats["bias"]) <= MAX_BIAS[kind], stats
 
 
 def test_glossy_cube_under_sky_has_no_block_errors(addon, tmp_path):
