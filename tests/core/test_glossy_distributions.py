@@ -25,8 +25,8 @@ from lightcuts_core.bounds import beckmann_d_bound
 from lightcuts_core.render import Renderer, RenderSettings
 from lightcuts_core.shading import ShadingPoints, eval_mg, ggx_mg, ggx_table
 from cut_bounds import assert_within_cut_bound
-from test_bounds import K, directions_in_cones, lights_in_boxes, random_boxes, random_cones, unit
-from test_microfacet import check_directional_bound, check_omni_and_oriented_bounds, ggx_points
+from test_bounds import K, unit
+from test_microfacet import block_geometry, check_block_bound, check_directional_bound, check_omni_and_oriented_bounds, ggx_points
 
 P = 12000
 B, AS = microfacet.DIST_BECKMANN, microfacet.DIST_ASHIKHMIN_SHIRLEY
@@ -146,49 +146,12 @@ def test_directional_bound_is_conservative(widen):
 def test_block_bound_is_conservative_with_mixed_distributions(kind):
     """Blocks of 4 points whose lobes mix GGX, Beckmann and Ashikhmin-Shirley
     (blockcuts: the max of the distributions' D bounds)."""
-    from lightcuts_core import blockcuts
     rng = np.random.default_rng(930 if kind == "omni" else 931)
     b, m = 3000, 4
     pts = lobe_points(rng, b * m, dists=(microfacet.DIST_GGX, B, AS))
-    centre = np.repeat(rng.normal(size=(b, 3)) * 3, m, 0)
-    position = centre + rng.normal(size=(b * m, 3)) * np.repeat(rng.uniform(0.001, 0.1, (b, 1)), m, 0)
-    n = np.repeat(unit(rng, b), m, 0) + 0.2 * unit(rng, b * m)
-    n /= np.linalg.norm(n, axis=1, keepdims=True)
-    wo = np.repeat(unit(rng, b), m, 0) + 0.2 * unit(rng, b * m)
-    wo /= np.linalg.norm(wo, axis=1, keepdims=True)
-    wo *= np.where(np.sum(wo * n, 1) < 0, -1, 1)[:, None]
+    centre, position, n, wo = block_geometry(rng, b, m)
     pts = ShadingPoints(position, n, n, wo, pts.diffuse, pts.specular, np.zeros(b * m), ggx=pts.ggx)
-    groups = blockcuts._Groups(pts, np.arange(b * m))
-    start = np.arange(0, b * m, m)
-    groups.add(start, start + m, np.ones(b, np.int32), np.arange(b))
-    rows = groups.table
-    one = ShadingPoints(centre[::m], n[::m], n[::m], wo[::m], np.zeros((b, 3)), np.zeros((b, 3)), np.zeros(b))
-    if kind == "omni":
-        bmin, bmax = random_boxes(rng, one)
-        bmin, bmax = bmin - 0.2, bmax + 0.2
-        far = np.all((bmin > centre[::m] + 0.5) | (bmax < centre[::m] - 0.5), axis=1)
-        bmin, bmax = bmin[far], bmax[far]
-        keep = np.flatnonzero(far)
-    else:
-        axis, _, _ = random_cones(rng, b)
-        d = directions_in_cones(rng, axis, rng.uniform(0, 0.3, b), K).reshape(b, K, 3)
-        bmin, bmax = d.min(1), d.max(1)
-        keep = np.arange(b)
-    bound = blockcuts.group_upper_bound_mg(kind, rows[keep], bmin, bmax)
-    k = keep.size
-    if kind == "omni":
-        pos = lights_in_boxes(rng, bmin, bmax, K)
-        lights = dict(omni_position=pos, omni_spot_axis=np.zeros((k * K, 3), np.float32),
-                      omni_spot_cos_half=np.full(k * K, -2, np.float32), omni_spot_blend=np.zeros(k * K, np.float32))
-    else:
-        lights = dict(directional_direction=d[keep].reshape(-1, 3).astype(np.float32))
-    point_idx = (keep[:, None, None] * m + np.arange(m)[None, :, None] + 0 * np.arange(K)[None, None, :]).ravel()
-    light_idx = (np.arange(k)[:, None, None] * K + 0 * np.arange(m)[None, :, None] + np.arange(K)[None, None, :]).ravel()
-    mg, _, _ = eval_mg(kind, pts, point_idx, lights, light_idx)
-    bb = np.repeat(bound, m * K, 0)
-    bad = mg > bb
-    assert not bad.any(), f"{int(bad.sum())} violations, e.g. {mg[bad][:3]} > {bb[bad][:3]}"
-    assert (mg.max(1) > 0).mean() > 0.1
+    keep = check_block_bound(rng, kind, pts, centre, m)[2]
     mixed = np.array([len(set(pts.ggx[i * m:(i + 1) * m, microfacet.DIST_COLUMN])) > 1 for i in keep])
     assert mixed.mean() > 0.5
 

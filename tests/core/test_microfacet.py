@@ -399,19 +399,10 @@ def test_fresnel_bound_holds_near_grazing():
     assert np.median(f / pts.ggx[:, 8:11]) > 0.5
 
 
-@pytest.mark.parametrize("kind", ["omni", "directional"])
-def test_block_bound_is_conservative_and_tighter(kind, monkeypatch):
-    """The block bound (blockcuts.group_upper_bound_mg) over blocks of 4
-    GGX points (nearby positions, spread normals and views, shared or mixed
-    eta) >= the exact M*G of every point of the block and every light of
-    the node; on dielectric blocks it is below the bound with F <= rho_s."""
-    from lightcuts_core import blockcuts
-    rng = np.random.default_rng(730 if kind == "omni" else 731)
-    b, m = 3000, 4
-    pts = ggx_points(rng, b * m)
-    g = pts.ggx.copy()
-    same = np.repeat(rng.random(b) < 0.7, m)
-    g[same, 1] = np.repeat(g[::m, 1], m)[same]
+def block_geometry(rng, b, m):
+    """b blocks of m points: (centre (b*m, 3) each block's centre repeated,
+    position (b*m, 3) within 0.001-0.1 of it, unit normals n and views wo
+    (b*m, 3) spread 0.2 about the block's, wo on n's side)."""
     centre = np.repeat(rng.normal(size=(b, 3)) * 3, m, 0)
     position = centre + rng.normal(size=(b * m, 3)) * np.repeat(rng.uniform(0.001, 0.1, (b, 1)), m, 0)
     n = np.repeat(unit(rng, b), m, 0) + 0.2 * unit(rng, b * m)
@@ -419,17 +410,19 @@ def test_block_bound_is_conservative_and_tighter(kind, monkeypatch):
     wo = np.repeat(unit(rng, b), m, 0) + 0.2 * unit(rng, b * m)
     wo /= np.linalg.norm(wo, axis=1, keepdims=True)
     wo *= np.where(np.sum(wo * n, 1) < 0, -1, 1)[:, None]
-    # a third of the blocks: dielectric GGX points without a diffuse lobe
-    diffuse = pts.diffuse.copy()
-    specular = pts.specular.copy()
-    dq = np.arange(b * m) < (b // 3) * m
-    g[dq, 0] = rng.uniform(0.1, 1.0, int(dq.sum())) ** 4
-    g[dq, 2:8] = 0
-    g[dq, 11:14] = 0
-    g[dq, 8:11] = rng.uniform(0.2, 1.5, (int(dq.sum()), 3))
-    specular[dq] = g[dq, 8:11]
-    diffuse[dq] = 0
-    pts = ShadingPoints(position, n, n, wo, diffuse, specular, np.zeros(b * m), ggx=g)
+    return centre, position, n, wo
+
+
+def check_block_bound(rng, kind, pts, centre, m):
+    """The block bound (blockcuts.group_upper_bound_mg, kind "omni" or
+    "directional") of blocks of m consecutive points of pts (B*m,) about
+    centre (B*m, 3) (each block's centre, repeated) >= the exact M*G of
+    every point of the block and K lights of its node: random boxes away
+    from the blocks, or direction cones up to 0.3 rad. Returns (bound, the
+    groups' rows, keep: the blocks tested, bmin, bmax)."""
+    from lightcuts_core import blockcuts
+    b = len(pts) // m
+    n, wo = pts.normal, pts.wo
     groups = blockcuts._Groups(pts, np.arange(b * m))
     start = np.arange(0, b * m, m)
     groups.add(start, start + m, np.ones(b, np.int32), np.arange(b))
@@ -442,9 +435,8 @@ def test_block_bound_is_conservative_and_tighter(kind, monkeypatch):
         bmin, bmax = bmin[far], bmax[far]
         keep = np.flatnonzero(far)
     else:
-        axis, half, _ = random_cones(rng, b)
-        half = rng.uniform(0, 0.3, b)
-        d = directions_in_cones(rng, axis, half, K).reshape(b, K, 3)
+        axis, _, _ = random_cones(rng, b)
+        d = directions_in_cones(rng, axis, rng.uniform(0, 0.3, b), K).reshape(b, K, 3)
         bmin, bmax = d.min(1), d.max(1)
         keep = np.arange(b)
     bound = blockcuts.group_upper_bound_mg(kind, rows[keep], bmin, bmax)
@@ -463,6 +455,35 @@ def test_block_bound_is_conservative_and_tighter(kind, monkeypatch):
     bad = mg > bb
     assert not bad.any(), f"{int(bad.sum())} violations, e.g. {mg[bad][:3]} > {bb[bad][:3]}"
     assert (mg.max(1) > 0).mean() > 0.1
+    return bound, rows, keep, bmin, bmax
+
+
+@pytest.mark.parametrize("kind", ["omni", "directional"])
+def test_block_bound_is_conservative_and_tighter(kind, monkeypatch):
+    """The block bound (blockcuts.group_upper_bound_mg) over blocks of 4
+    GGX points (nearby positions, spread normals and views, shared or mixed
+    eta) >= the exact M*G of every point of the block and every light of
+    the node; on dielectric blocks it is below the bound with F <= rho_s."""
+    from lightcuts_core import blockcuts
+    rng = np.random.default_rng(730 if kind == "omni" else 731)
+    b, m = 3000, 4
+    pts = ggx_points(rng, b * m)
+    g = pts.ggx.copy()
+    same = np.repeat(rng.random(b) < 0.7, m)
+    g[same, 1] = np.repeat(g[::m, 1], m)[same]
+    centre, position, n, wo = block_geometry(rng, b, m)
+    # a third of the blocks: dielectric GGX points without a diffuse lobe
+    diffuse = pts.diffuse.copy()
+    specular = pts.specular.copy()
+    dq = np.arange(b * m) < (b // 3) * m
+    g[dq, 0] = rng.uniform(0.1, 1.0, int(dq.sum())) ** 4
+    g[dq, 2:8] = 0
+    g[dq, 11:14] = 0
+    g[dq, 8:11] = rng.uniform(0.2, 1.5, (int(dq.sum()), 3))
+    specular[dq] = g[dq, 8:11]
+    diffuse[dq] = 0
+    pts = ShadingPoints(position, n, n, wo, diffuse, specular, np.zeros(b * m), ggx=g)
+    bound, rows, keep, bmin, bmax = check_block_bound(rng, kind, pts, centre, m)
     # the old Fresnel factor (max K rho_s per channel) instead of the new one
     monkeypatch.setattr(blockcuts, "fresnel_interval", lambda cb: (cb * 0, cb * 0 + 1, cb * 0))
     monkeypatch.setattr(blockcuts, "fresnel_dielectric_ub", lambda c_lo, eta: c_lo * 0 + 1)
