@@ -10,7 +10,6 @@ more out of focus (the test can fail)."""
 
 import math
 import os
-import sys
 
 import numpy as np
 import pytest
@@ -20,7 +19,6 @@ oiio = pytest.importorskip("OpenImageIO")
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 DATA = os.path.join(HERE, "..", "data")
-sys.path.insert(0, DATA)
 
 import dof_scenes  # noqa: E402
 

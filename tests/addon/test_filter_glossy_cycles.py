@@ -18,9 +18,7 @@ the other value).
     .venv/bin/python -m pytest -q -s tests/addon/test_filter_glossy_cycles.py
 """
 
-import importlib
 import os
-import sys
 
 import numpy as np
 import pytest
@@ -29,8 +27,6 @@ bpy = pytest.importorskip("bpy")
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 DATA = os.path.join(HERE, "..", "data")
-sys.path.insert(0, HERE)
-sys.path.insert(0, DATA)
 
 import check_units  # noqa: E402
 import filter_glossy_scenes  # noqa: E402

@@ -7,17 +7,10 @@ left (lightcuts_core.lightsets.vpl_groups), so each Combined_<group> pass
 matches Cycles' within 2% mean relative luminance error, 0.5% bias; the
 same passes without indirect light are far off (p95 > 20%)."""
 
-import os
-import sys
-
 import numpy as np
 import pytest
 
 bpy = pytest.importorskip("bpy")
-
-HERE = os.path.dirname(os.path.abspath(__file__))
-DATA = os.path.join(HERE, "..", "data")
-sys.path.insert(0, DATA)
 
 import check_units  # noqa: E402
 from blender_scenes import cycles_reference, render_with_lightcuts  # noqa: E402

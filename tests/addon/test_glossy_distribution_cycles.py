@@ -17,7 +17,6 @@ more than 10%; and the export names no distribution in a warning.
 
 import importlib
 import os
-import sys
 
 import numpy as np
 import pytest
@@ -26,8 +25,6 @@ bpy = pytest.importorskip("bpy")
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 DATA = os.path.join(HERE, "..", "data")
-sys.path.insert(0, HERE)
-sys.path.insert(0, DATA)
 
 import check_units  # noqa: E402
 import distribution_scenes  # noqa: E402

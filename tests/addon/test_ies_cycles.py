@@ -10,21 +10,14 @@ fail. And Lightcuts' render of the scenes (the point light and a spot
 light of cone 120 deg with the profile) against Cycles', mean relative
 error <= 2%, bias <= 0.5%."""
 
-import os
-import sys
-
 import numpy as np
 import pytest
 
 bpy = pytest.importorskip("bpy")
 oiio = pytest.importorskip("OpenImageIO")
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-DATA = os.path.join(HERE, "..", "data")
-sys.path.insert(0, DATA)
-
 import check_units  # noqa: E402
-from blender_scenes import cycles_reference, render_with_lightcuts  # noqa: E402
+from blender_scenes import cycles_reference  # noqa: E402
 import ies_scenes  # noqa: E402
 from lightcuts_core.ies import load_ies  # noqa: E402
 

@@ -8,17 +8,10 @@ an Indirect Only collection instead matches Cycles' image of that scene
 (tests/data/cycles_rules_visibility.exr) within 2% mean, 0.5% bias; the
 same scene without the toggle is far off where BoxA is seen."""
 
-import os
-import sys
-
 import numpy as np
 import pytest
 
 bpy = pytest.importorskip("bpy")
-
-HERE = os.path.dirname(os.path.abspath(__file__))
-DATA = os.path.join(HERE, "..", "data")
-sys.path.insert(0, DATA)
 
 import check_units  # noqa: E402
 from blender_scenes import cycles_reference, render_with_lightcuts  # noqa: E402

@@ -8,18 +8,11 @@ ignored differs from Cycles' by far more, so the test can fail. Also: the
 Blackbody colour against Blender's own temperature colour, and a node the
 exporter does not evaluate is named in a warning."""
 
-import os
-import sys
-
 import numpy as np
 import pytest
 
 bpy = pytest.importorskip("bpy")
 oiio = pytest.importorskip("OpenImageIO")
-
-HERE = os.path.dirname(os.path.abspath(__file__))
-DATA = os.path.join(HERE, "..", "data")
-sys.path.insert(0, DATA)
 
 import check_units  # noqa: E402
 from blender_scenes import cycles_reference, render_with_lightcuts  # noqa: E402

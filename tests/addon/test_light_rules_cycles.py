@@ -9,7 +9,6 @@ scene without the rules differs from Cycles' by far more, so the test can
 fail."""
 
 import os
-import sys
 
 import numpy as np
 import pytest
@@ -19,7 +18,6 @@ oiio = pytest.importorskip("OpenImageIO")
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 DATA = os.path.join(HERE, "..", "data")
-sys.path.insert(0, DATA)
 
 import check_units  # noqa: E402
 from blender_scenes import cycles_reference, render_with_lightcuts  # noqa: E402

@@ -11,18 +11,11 @@ shutter's centre by > 5%); the still differs from Cycles by far more there
 the frame restored, lights held at the shutter's centre with a warning
 naming a moving one, and the settings not honoured named."""
 
-import os
-import sys
-
 import numpy as np
 import pytest
 
 bpy = pytest.importorskip("bpy")
 pytest.importorskip("OpenImageIO")
-
-HERE = os.path.dirname(os.path.abspath(__file__))
-DATA = os.path.join(HERE, "..", "data")
-sys.path.insert(0, DATA)
 
 import motion_scenes  # noqa: E402
 from blender_scenes import cycles_reference, render_with_lightcuts  # noqa: E402

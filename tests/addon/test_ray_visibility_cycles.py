@@ -9,7 +9,6 @@ image by > 5% there), <= 3% too; the plain scene (the rule ignored) is far
 from Cycles there, so the test can fail."""
 
 import os
-import sys
 
 import numpy as np
 import pytest
@@ -18,8 +17,6 @@ bpy = pytest.importorskip("bpy")
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 DATA = os.path.join(HERE, "..", "data")
-sys.path.insert(0, HERE)
-sys.path.insert(0, DATA)
 
 import check_units  # noqa: E402
 import ray_visibility_scenes  # noqa: E402

@@ -17,7 +17,6 @@ The floor rendered as a normal object is far from both (the test can
 fail: composited 12.8%, its alpha 1 on the shadows)."""
 
 import os
-import sys
 
 import numpy as np
 import pytest
@@ -27,7 +26,6 @@ oiio = pytest.importorskip("OpenImageIO")
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 DATA = os.path.join(HERE, "..", "data")
-sys.path.insert(0, DATA)
 
 import catcher_scenes  # noqa: E402
 from test_passes import read_multilayer_exr  # noqa: E402

@@ -28,7 +28,6 @@ luminance exceeds 1% of the mean:
 import math
 import importlib
 import os
-import sys
 
 import numpy as np
 import pytest
@@ -37,8 +36,6 @@ bpy = pytest.importorskip("bpy")
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 DATA = os.path.join(HERE, "..", "data")
-sys.path.insert(0, HERE)
-sys.path.insert(0, DATA)
 
 import check_units  # noqa: E402
 import specular_scenes  # noqa: E402

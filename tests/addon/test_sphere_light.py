@@ -7,21 +7,14 @@ different, so the test can fail. With Soft Falloff on, and spots of
 radius > 0 (lightcuts_core.sphere_lights), the same measure against their
 own references (tests/data/cycles_sphere_soft.exr, cycles_sphere_spot.exr)."""
 
-import os
-import sys
-
 import numpy as np
 import pytest
 
 bpy = pytest.importorskip("bpy")
 oiio = pytest.importorskip("OpenImageIO")
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-DATA = os.path.join(HERE, "..", "data")
-sys.path.insert(0, DATA)
-
 import check_units  # noqa: E402
-from blender_scenes import cycles_reference, render_with_lightcuts  # noqa: E402
+from blender_scenes import cycles_reference  # noqa: E402
 import sphere_scenes  # noqa: E402
 
 MEAN_REL_ERR = 0.02
