@@ -243,7 +243,7 @@ class Bundle:
         self.normal_sum = self.normal_sum + np.maximum(colour @ LUMINANCE, 0)[:, None] * normal
 
     def add_rough_dielectric(self, ctx, refraction, reflection, ior, roughness, normal, multiscatter=True,
-                             fss=None, fresnel=True) -> None:
+                             fss=None, fresnel=True, fresnel_scale=None) -> None:
         """A rough dielectric interface (dielectric.py) of refraction and
         reflection colours (P,3), index ior (P,), roughness (P,): points
         of roughness <= surface.MIRROR_ROUGHNESS are a smooth interface
@@ -254,11 +254,21 @@ class Bundle:
         fss (P,3) its colour, default the refraction colour; 1 without
         multiscatter), eta = ior through the front face, 1 / ior through
         the back (the hit's geometric normal against the view). fresnel
-        False: the refraction takes no Fresnel transmittance (add_dielectric)."""
+        False: the refraction takes no Fresnel transmittance (add_dielectric).
+        fresnel_scale k (P,3) (None: 1): a tinted Fresnel of transmittance
+        1 - R = k (1 - F_d), R = 1 - k (1 - F_d) (the Principled glass's,
+        _principled): the refraction (smooth and rough) times k, the rough
+        reflection's Fresnel (1 - k) + k F_d (GGX columns A, C); the smooth
+        reflection stays reflection F_d (surface.py has no constant term
+        for it)."""
         from . import dielectric
         from .surface import MIRROR_ROUGHNESS
         refraction = np.asarray(refraction, np.float32)
         reflection = np.asarray(reflection, np.float32)
+        if fresnel_scale is None:
+            fresnel_scale = np.ones_like(reflection)
+        fresnel_scale = np.asarray(fresnel_scale, np.float32)
+        refraction = refraction * fresnel_scale                   # (1 - R) = k (1 - F_d)
         rough = np.clip(np.asarray(roughness, np.float64), 0, 1)
         smooth = rough <= MIRROR_ROUGHNESS
         if smooth.all():
@@ -277,7 +287,9 @@ class Bundle:
             w = np.ones((rough.size, 3))
         w = (w * r1[:, None]).astype(np.float32)
         zero = np.zeros_like(refraction)
-        self.add_ggx(zero, zero, w * reflection, rough, eta, normal * r1[:, None])
+        # R = (1 - k) + k F_d: A = W (1 - k) reflection, C = W k reflection
+        self.add_ggx(w * reflection * (1 - fresnel_scale), zero, w * reflection * fresnel_scale, rough, eta,
+                     normal * r1[:, None])
         t = w * refraction
         self.rough_transmission = self.rough_transmission + t
         lum = np.maximum(t @ LUMINANCE, 0)
@@ -1020,7 +1032,10 @@ def _principled(ctx, args, p):
     - the diffuse base under the dielectric layer: weight w (1 - max_c
       A_c), A = E(mu_o) W mix(F0 T, 1, s(mu_o)) the layer's albedo at the
       view (Cycles' closure_layering_weight of bsdf_albedo; s the remap's
-      mean over the lobe, microfacet.remap_s)."""
+      mean over the lobe, microfacet.remap_s).
+    - glass (Transmission): Fresnel R = mix(F0 T, 1, s), s = (F_d - F0) /
+      (1 - F0), refraction (1 - R) sqrt(Base Color) per channel (Cycles'
+      generalized Schlick glass; add_rough_dielectric's fresnel_scale)."""
     n = ctx.n
     base = np.clip(_v(args[0], n), 0, None)
     metallic = np.clip(_f(args[1], n), 0, 1)
@@ -1049,8 +1064,14 @@ def _principled(ctx, args, p):
         b.add_ggx(w3 * clamped, w3 * (1 - clamped), zero, rough, np.full(n, 1.5), normal, w3 * e82)
     w = alpha * (1 - metallic)
     trans_tint = np.sqrt(clamped)          # (Cycles' transmission tint, its F_ss)
+    # the glass's Fresnel (Cycles 5.0.1 svm/closure.h: generalized Schlick of
+    # f0 = saturate(F0(ior) T), f90 = 1, exponent -ior; bsdf_microfacet.h
+    # microfacet_fresnel): R = mix(f0 T, 1, s), s = saturate((F_d - F0) / (1 - F0)),
+    # refraction (1 - R) sqrt(Base) = k (1 - F_d) sqrt(Base), k = (1 - f0 T) / (1 - F0)
+    f0g = microfacet.f0_from_ior(ior.astype(np.float64))
+    k_tint = (1 - np.clip(f0g[:, None] * tint, 0, 1)) / np.maximum(1 - f0g, 1e-6)[:, None]
     b.add_rough_dielectric(ctx, (w * trans)[:, None] * trans_tint, np.repeat((w * trans)[:, None], 3, axis=1),
-                           ior, rough, normal, multiscatter=multi, fss=trans_tint)
+                           ior, rough, normal, multiscatter=multi, fss=trans_tint, fresnel_scale=k_tint)
     w = w * (1 - trans)
     # Specular IOR Level: F0 *= 2 level, eta = ior_from_F0(F0)
     f0 = microfacet.f0_from_ior(ior.astype(np.float64))

@@ -69,3 +69,63 @@ def test_sampled_albedo_matches_the_quadrature(rough, eta):
         assert abs(sampled - quad) <= 0.01 * quad, (mu, sampled, quad)
         w = dielectric.glass_weight(np.array([rough]), np.array([mu]), np.array([eta]), np.ones((1, 3)))[0, 0]
         assert abs(w * sampled - 1) <= 0.02, (mu, w, sampled)
+
+
+def _principled_glass_terms(tint, rough, ior=1.45, base=(0.9, 0.6, 0.3)):
+    """The Principled BSDF (Transmission 1, Specular Tint ``tint``) at three
+    views of cosines MUS, through the front face."""
+    from lightcuts_core import shader_nodes as sn
+    ops = [sn.Op("principled", 0, [list(base), [0.0], [rough], [ior], [1.0], None, [0.5],
+                                   list(tint), [1.0], [0.0, 0.0, 0.0], [0.0]])]
+    k = len(MUS)
+    n = np.tile(np.array([[0, 0, 1.0]], np.float32), (k, 1))
+    inc = np.stack([np.sqrt(1 - MUS ** 2), np.zeros(k), MUS], 1).astype(np.float32)
+    return sn.evaluate(sn.Program(ops, 1, 0), sn.Context(k, n, n, n, inc, None, lambda name: None))
+
+
+MUS = np.array([0.95, 0.6, 0.25])
+
+
+def _cycles_glass_fresnel(c, ior, tint):
+    """(R (C,3), T (C,3)) of Cycles 5.0.1's Principled glass without its
+    transmission tint (svm/closure.h: generalized Schlick of f0 =
+    saturate(F0(ior) T), f90 = 1, exponent -ior; bsdf_microfacet.h
+    microfacet_fresnel): s = saturate((F_d - F0) / (1 - F0)),
+    R = mix(f0, 1, s), T = 1 - R, per channel."""
+    f0 = ((ior - 1) / (ior + 1)) ** 2
+    fd = specular_fresnel(np.asarray(c, np.float64), np.full(len(c), ior))
+    s = np.clip((fd - f0) / (1 - f0), 0, 1)[:, None]
+    f0t = np.clip(f0 * np.asarray(tint, np.float64), 0, 1)[None, :]
+    r = f0t + (1 - f0t) * s
+    return r, 1 - r
+
+
+@pytest.mark.parametrize("rough", [0.0, 0.5])
+def test_principled_glass_fresnel_takes_the_specular_tint(rough):
+    """A Principled glass of Specular Tint T weights, per channel, its
+    refraction by 1 - mix(F0 T, 1, s) (Cycles' generalized Schlick glass)
+    instead of the untinted 1 - F_d: against the white-tint glass (same
+    multiscatter weight, same sqrt(Base Color)), the refraction scales by
+    T_cycles / (1 - F_d) at every view cosine; the rough reflection's
+    Fresnel columns give A + C F_d = R_cycles (W times it)."""
+    from lightcuts_core.microfacet import fresnel as ggx_fresnel
+    ior, tint = 1.45, (1.0, 0.3, 0.0)
+    tinted = _principled_glass_terms(tint, rough, ior)
+    white = _principled_glass_terms((1.0, 1.0, 1.0), rough, ior)
+    c = np.array([1.0, 0.7, 0.3])
+    r_c, t_c = _cycles_glass_fresnel(c, ior, tint)
+    fd = specular_fresnel(c, np.full(3, ior))
+    if rough == 0:
+        t_tinted, t_white = tinted.transmission, white.transmission
+    else:
+        t_tinted, t_white = tinted.rough_transmission, white.rough_transmission
+    # the refraction at cosine c: weight (1 - F_d(c)) (specular.py), per view
+    for v in range(len(MUS)):
+        np.testing.assert_allclose(t_tinted[v] * (1 - fd[:, None]) / t_white[v], t_c, rtol=1e-5)
+        assert t_tinted[v, 2] > 1.03 * t_white[v, 2]        # (the untinted Fresnel gave 1)
+    if rough > 0:
+        for v in range(len(MUS)):
+            g = lambda terms: ggx_fresnel(c.astype(np.float32), np.full(3, terms.ggx[v, 1], np.float32),  # noqa: E731
+                                          *(np.repeat(terms.ggx[v:v + 1, j:j + 3], 3, 0) for j in (2, 5, 8)))
+            w_ms = white.ggx[v, 8:11]            # W (C = W for the white glass)
+            np.testing.assert_allclose(g(tinted), w_ms[None, :] * r_c, rtol=1e-4, atol=1e-6)
