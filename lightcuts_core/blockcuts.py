@@ -496,6 +496,21 @@ def _give_spare(name, arrays):
     setattr(_spare, name, arrays)
 
 
+def release_spares():
+    """Drop the calling thread's spare arrays, for a pass after which the
+    thread shades no more tiles: the visibility grid's pilot in the render's
+    process, whose tiles run in the workers (its runs of POINT_CHUNK points
+    left ~100 MiB of pool and parked arrays on the night city at 960x540).
+    numpy's large arrays are mapped pages, returned to the system when
+    freed; the thread's next tile makes new ones."""
+    _spare.pool = _spare.parked = None
+
+
+def spare_bytes():
+    """Bytes allocated to the calling thread's spare arrays (0: none kept)."""
+    return sum(a.nbytes for name in ("pool", "parked") for a in (getattr(_spare, name, None) or ()))
+
+
 def _grown(a, size, needed):
     """a with room for `needed` elements along its last axis (doubled at
     least), its first `size` kept."""

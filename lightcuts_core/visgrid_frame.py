@@ -566,9 +566,13 @@ def frame_grid_shaded(scene, forest, tracer, points, shade, cache_dir=None, canc
         stats.cells_built += int(rebuild.size)
     shaded = None
     if missing.any() and pilot is None:
-        pilot, pilot_grid, pilot_cells, shaded = _pilot(scene, forest, tracer, points, (lo, cell_size, res),
-                                                        needed[missing], per_cell[missing], shade, cancel, seed, blocks,
-                                                        interior_blocks)
+        from .blockcuts import release_spares
+        try:
+            pilot, pilot_grid, pilot_cells, shaded = _pilot(scene, forest, tracer, points, (lo, cell_size, res),
+                                                            needed[missing], per_cell[missing], shade, cancel, seed,
+                                                            blocks, interior_blocks)
+        finally:
+            release_spares()   # (the pilot's block-cut buffers, unused after it: in processes the tiles run in the workers)
         grid = merged(grid, pilot_grid) if pilot_grid is not None else grid
         tried = np.union1d(tried, pilot_cells)
         missing &= ~np.isin(needed, pilot_cells)

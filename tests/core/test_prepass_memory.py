@@ -164,3 +164,30 @@ def _frame_points(scene):
 
 if __name__ == "__main__":
     pytest.main([__file__, "-q"])
+
+
+def test_the_pilot_releases_its_block_cut_buffers(tmp_path, monkeypatch):
+    """The grid's pilot shades with block cuts in the render's thread, which
+    keeps each tile's pool and parked arrays for its next tile
+    (blockcuts._take_spare); after the pilot none are kept (its tiles run in
+    the workers: on the night city at 960x540 they held ~100 MiB)."""
+    import threading
+    from lightcuts_core import blockcuts
+    from lightcuts_core.visgrid_frame import frame_grid_shaded
+    monkeypatch.setattr(blockcuts, "_spare", threading.local())   # (none from earlier tests in this thread)
+    scene = testscenes.partition_room(300, 48, 36)
+    renderer = Renderer(scene, threads=1)
+    try:
+        shade, points = _pilot_shade(renderer, scene, tmp_path)
+        kept = []
+
+        def shade_and_look(index, grid, tracer):
+            out = shade(index, grid, tracer)
+            kept.append(blockcuts.spare_bytes())   # (what the thread keeps after a run of the pilot)
+            return out
+        grid, stats, shaded = frame_grid_shaded(scene, renderer.forest, renderer.tracer, points, shade_and_look,
+                                                cache_dir=str(tmp_path / "grid"))
+        assert kept and min(kept) > 0, kept   # (the pilot ran, with block cuts, and its runs kept buffers)
+        assert blockcuts.spare_bytes() == 0
+    finally:
+        renderer.close()
