@@ -134,10 +134,13 @@ def check_pixels(width: int, height: int, spp: int, n_pixels: int | None = None)
 def check_secondary_points(secondary: int, samples_done: int, samples_total: int, held_bytes: int,
                            glossy_samples: int, width: int, height: int) -> None:
     """After a batch of camera rays: ``secondary`` secondary points made by
-    the first ``samples_done`` of ``samples_total`` samples (held_bytes of
-    them kept). The points still to come are projected at the same rate,
+    the first ``samples_done`` of ``samples_total`` samples (held_bytes: the
+    frame's points so far held in memory; 0 when they are spooled to disk,
+    render.SPOOL_POINTS, which reads a tile's rows and merges nothing). The
+    points still to come are projected at the same rate,
     secondary / samples_done per sample; they need SECONDARY_POINT_BYTES
-    each, plus held_bytes again for the merge of the batches' points:
+    each (conservative when spooled: ~170 B of it is the kept point itself,
+    then on disk), plus held_bytes again for the merge of the batches' points:
     need = SECONDARY_POINT_BYTES * secondary * (samples_total - samples_done) / samples_done + held_bytes."""
     if secondary <= 0 or samples_done <= 0 or samples_done >= samples_total:
         return

@@ -911,8 +911,9 @@ class Renderer:
             del origin, direction, px, py
             if int(limits.glossy_samples) > 0 and b + 1 < len(batches):
                 # the frame keeps every secondary point: refuse before the
-                # points still to come would exhaust memory (memory.py)
-                _memory.check_secondary_points(secondary, q1 * spp, xs.size * spp, held,
+                # points still to come would exhaust memory (memory.py);
+                # spooled, the points so far are on disk, never merged
+                _memory.check_secondary_points(secondary, q1 * spp, xs.size * spp, held if spool is None else 0,
                                                int(limits.glossy_samples), w, h)
         paths = _merge_paths(parts, starts, keep_camera_points=False, spool=spool)
         return xs, ys, tile_id, weights, paths

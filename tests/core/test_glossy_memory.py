@@ -64,3 +64,23 @@ def test_the_check_leaves_the_image_unchanged(budget, monkeypatch):
     unchecked = render(scene, **kw)
     assert calls   # (it was called, batch by batch)
     np.testing.assert_array_equal(checked.radiance, unchecked.radiance)
+
+
+def test_spooled_points_are_not_counted_as_held(budget, monkeypatch):
+    """A frame spooled to disk (render.SPOOL_POINTS) holds none of its
+    points so far and merges none: the check gets held_bytes 0; held in
+    memory, the points' bytes."""
+    scene = _glossy_many_lights()
+    monkeypatch.setattr(render_module, "CAMERA_BATCH_SAMPLES", 64)
+    kw = dict(reference=False, tile_size=8, visibility_grid=False, glossy_samples=4)
+    budget(1 << 40)
+    held = {}
+    for spooled in (True, False):
+        calls = []
+        monkeypatch.setattr(render_module, "SPOOL_POINTS", spooled)
+        monkeypatch.setattr(memory, "check_secondary_points", lambda *a: calls.append(a))
+        render(scene, **kw)
+        assert calls and all(a[0] > 0 for a in calls)   # (batch by batch, with secondary points)
+        held[spooled] = [a[3] for a in calls]
+    assert all(h == 0 for h in held[True]), held[True]
+    assert all(h > 0 for h in held[False]), held[False]
