@@ -454,17 +454,57 @@ def _programs(scene) -> list:
     return progs
 
 
+GRADIENT_CHUNK = 65536  # triangles per block of gradient_table (bounds its float64 temporaries)
+
+
+def gradient_table(scene, name: str) -> np.ndarray | None:
+    """(T,C,3) float32 world-space gradient of the per-corner attribute
+    ``name`` (T,3,C) along each triangle (None: no such attribute), constant
+    over a triangle since the attribute is interpolated linearly:
+    g = (da1 (e2 x n) + da2 (n x e1)) / |n|^2 (e1, e2 the edges from corner
+    0, n = e1 x e2, da1, da2 the attribute's differences along them), so
+    g . e1 = da1, g . e2 = da2; formed in float64. Built once per triangle
+    instead of once per hit (the texture lookups' footprints and bump's
+    shifted evaluations read it at every camera and glossy hit) and cached
+    on the scene (``_gradient_tables``, rebuilt when the attribute or the
+    triangles are replaced)."""
+    arr = scene.corner_attributes.get(name)
+    if arr is None:
+        return None
+    cache = getattr(scene, "_gradient_tables", None)
+    if cache is None:
+        cache = {}
+        scene._gradient_tables = cache
+    hit = cache.get(name)
+    if hit is not None and hit[0] is arr and hit[1] is scene.tri_vertices:
+        return hit[2]
+    verts = scene.tri_vertices
+    t = verts.shape[0]
+    table = np.empty((t, arr.shape[2], 3), np.float32)
+    for a0 in range(0, t, GRADIENT_CHUNK):
+        sl = slice(a0, min(a0 + GRADIENT_CHUNK, t))
+        p = np.asarray(verts[sl], np.float64)
+        e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+        n = np.cross(e1, e2)
+        nn = np.maximum(np.einsum("ij,ij->i", n, n), 1e-30)[:, None]    # |n|^2
+        b1 = np.cross(e2, n) / nn
+        b2 = np.cross(n, e1) / nn
+        a = np.asarray(arr[sl], np.float64)
+        da1, da2 = a[:, 1] - a[:, 0], a[:, 2] - a[:, 0]                  # (t,C)
+        table[sl] = da1[:, :, None] * b1[:, None, :] + da2[:, :, None] * b2[:, None, :]
+    cache[name] = (arr, verts, table)
+    return table
+
+
 def _context(scene, hit: SurfaceHit, rows: np.ndarray) -> "shader_nodes.Context":
     """The shader_nodes.Context of the hits ``rows``: per-corner attributes
     interpolated at the hit, (1-u-v) a0 + u a1 + v a2, and their gradients
-    along the triangle g = (da1 (e2 x n) + da2 (n x e1)) / |n|^2 (e1, e2 the
-    edges from corner 0, n = e1 x e2), so that g . e1 = da1, g . e2 = da2."""
+    along the triangle (gradient_table's rows of the hit triangles)."""
     tri = hit.tri[rows]
     u = hit.u[rows].astype(np.float32)[:, None]
     v = hit.v[rows].astype(np.float32)[:, None]
     w = 1.0 - u - v
     attrs = scene.corner_attributes
-    frame = {}
 
     def attribute(name):
         arr = attrs.get(name)
@@ -474,20 +514,8 @@ def _context(scene, hit: SurfaceHit, rows: np.ndarray) -> "shader_nodes.Context"
         return w * a[:, 0] + u * a[:, 1] + v * a[:, 2]
 
     def gradient(name):
-        arr = attrs.get(name)
-        if arr is None:
-            return None
-        if not frame:
-            p = np.take(scene.tri_vertices, tri, axis=0).astype(np.float64)
-            e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
-            n = np.cross(e1, e2)
-            nn = np.maximum(np.einsum("ij,ij->i", n, n), 1e-30)[:, None]
-            frame["b1"] = np.cross(e2, n) / nn
-            frame["b2"] = np.cross(n, e1) / nn
-        a = np.take(arr, tri, axis=0).astype(np.float64)
-        da1, da2 = a[:, 1] - a[:, 0], a[:, 2] - a[:, 0]                  # (P,C)
-        g = da1[:, :, None] * frame["b1"][:, None, :] + da2[:, :, None] * frame["b2"][:, None, :]
-        return g.astype(np.float32)                                      # (P,C,3)
+        table = gradient_table(scene, name)                              # (T,C,3), constant per triangle
+        return None if table is None else np.take(table, tri, axis=0)    # (P,C,3)
 
     footprint = None if hit.footprint is None else np.asarray(hit.footprint, np.float32)[rows]
     return shader_nodes.Context(

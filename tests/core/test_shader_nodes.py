@@ -14,7 +14,7 @@ from lightcuts_core import shader_nodes as sn
 from lightcuts_core import testscenes
 from lightcuts_core.render import Renderer, RenderSettings
 from lightcuts_core.scene import SceneError, face_normals, load_scene, save_scene
-from lightcuts_core.surface import SurfaceHit, evaluate_surface
+from lightcuts_core.surface import SurfaceHit, evaluate_surface, gradient_table
 from lightcuts_core.textures import ImageTexture, build_pyramid, lookup
 
 
@@ -161,6 +161,31 @@ def test_program_evaluated_per_hit_point():
     hit2 = SurfaceHit(other, np.zeros(1, np.float32), np.zeros(1, np.float32), pos[:1], -n[:1], n[:1], n[:1])
     np.testing.assert_allclose(evaluate_surface(scene, hit2).diffuse,
                                scene.mat_diffuse[scene.tri_material[other]])
+
+
+def test_gradient_table_is_the_attributes_gradient_along_each_triangle():
+    """gradient_table (T,C,3): g . e1 = da1, g . e2 = da2 and g . n = 0 on
+    every triangle (random ones, an attribute of 2 channels), checked in
+    float64 against the corners; rebuilt when the attribute is replaced."""
+    scene = _plane_scene(_textured_program(), [ImageTexture("c", checker(4))])
+    rng = np.random.default_rng(3)
+    t = scene.tri_vertices.shape[0]
+    scene.tri_vertices = rng.uniform(-2, 2, (t, 3, 3)).astype(np.float32)
+    scene.corner_attributes = {"uv:": rng.uniform(-3, 3, (t, 3, 2)).astype(np.float32)}
+    g = gradient_table(scene, "uv:")
+    assert g.shape == (t, 2, 3) and g.dtype == np.float32
+    g = g.astype(np.float64)
+    p = scene.tri_vertices.astype(np.float64)
+    a = scene.corner_attributes["uv:"].astype(np.float64)
+    e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+    n = np.cross(e1, e2)
+    np.testing.assert_allclose(np.einsum("tcj,tj->tc", g, e1), a[:, 1] - a[:, 0], rtol=1e-4, atol=1e-4)
+    np.testing.assert_allclose(np.einsum("tcj,tj->tc", g, e2), a[:, 2] - a[:, 0], rtol=1e-4, atol=1e-4)
+    scale = np.linalg.norm(g, axis=2) * np.linalg.norm(n, axis=1)[:, None]
+    assert np.all(np.abs(np.einsum("tcj,tj->tc", g, n)) <= 1e-4 * scale + 1e-12)
+    assert gradient_table(scene, "no such attribute") is None
+    scene.corner_attributes = {"uv:": 2 * scene.corner_attributes["uv:"]}
+    np.testing.assert_allclose(gradient_table(scene, "uv:"), 2 * g, rtol=1e-5, atol=1e-5)
 
 
 def test_programs_textures_attributes_round_trip(tmp_path):
