@@ -403,7 +403,9 @@ def resolve(bundle: Bundle, shading_normal: np.ndarray) -> Terms:
         normal=np.ascontiguousarray(normal, np.float32),
         alpha=alpha,
         emission=np.clip(bundle.emission * cover, 0, None).astype(np.float32),
-        transmission=np.clip(bundle.transmission * cover, 0, 1).astype(np.float32),
+        # (not clipped to 1: a tinted glass's k (1 - F_d) sqrt(Base) weight,
+        # add_rough_dielectric, has k up to 1 / (1 - F0); the ray carries <= 1)
+        transmission=np.clip(bundle.transmission * cover, 0, None).astype(np.float32),
         transmission_reflection=np.clip(bundle.transmission_reflection * cover, 0, 1).astype(np.float32),
         ior=np.maximum(ior, 1.0).astype(np.float32),
         rough_transmission=rough_t,

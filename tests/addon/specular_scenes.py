@@ -15,6 +15,10 @@ Kinds:
 - ``glass_pane``: a 3 cm thick Glass BSDF window pane (IOR 1.5) before the wall.
 - ``refraction_pane``: glass_pane's pane as a Refraction BSDF (no
   reflection, no Fresnel: Cycles' refraction-only closure).
+- ``tinted_glass_pane``: glass_pane's pane as a Principled BSDF of
+  Transmission 1 (IOR 1.5, roughness 0, Base Color (0.95, 1, 0.97)) and
+  Specular Tint (1, 0.3, 0): Cycles tints the glass's Fresnel (generalized
+  Schlick f0 = F0 T), the refraction (1 - mix(F0 T, 1, s)) per channel.
 - ``mirror``: a Glossy BSDF of roughness 0 (a perfect mirror) showing the boxes.
 - ``metal``: a Principled metal (metallic 1, roughness 0.05) reflecting an area light.
 - ``leaf``: a Principled card of Alpha 0.35 before the wall (its shadow transparent).
@@ -59,7 +63,7 @@ from tools.bench.cycles_reference import cycles_settings as _cycles_settings
 
 KINDS = ("glass_sphere", "glass_pane", "mirror", "metal", "leaf", "screen", "glossy_sky", "leaf_texture",
          "sphere_mirror", "glossy_env", "sun_mirror", "glossy_floor", "rough_glass_pane", "rough_glass_sphere",
-         "refraction_pane")
+         "refraction_pane", "tinted_glass_pane")
 # Built and measured (tools/bench/bench_rough_glass.py) but not matched by
 # test_specular_cycles: the lamp's light through the rough glass's BTDF is
 # not rendered yet (a warning says so)
@@ -240,6 +244,11 @@ def build_scene(kind: str):
         _sphere(scene, "GlassSphere", glass, (0.1, -1.2, 0.75), 0.7)
     elif kind == "glass_pane":
         glass = _material("Pane", "ShaderNodeBsdfGlass", Color=(0.95, 1.0, 0.97), Roughness=0.0, IOR=1.5)
+        _box(scene, "Pane", glass, (-1.2, -1.6, 0.2), (1.2, -1.57, 1.8))
+    elif kind == "tinted_glass_pane":
+        glass = _material("TintedPane", "ShaderNodeBsdfPrincipled", **{
+            "Base Color": (0.95, 1.0, 0.97), "Transmission Weight": 1.0, "Roughness": 0.0, "IOR": 1.5,
+            "Specular Tint": (1.0, 0.3, 0.0)})
         _box(scene, "Pane", glass, (-1.2, -1.6, 0.2), (1.2, -1.57, 1.8))
     elif kind == "refraction_pane":
         glass = _material("RefractionPane", "ShaderNodeBsdfRefraction", Color=(0.95, 1.0, 0.97), Roughness=0.0,

@@ -11,7 +11,8 @@ luminance exceeds 1% of the mean:
 
 - mean relative luminance error <= 3% (1.5% for glossy_sky);
 - no spikes: no pixel brighter than Cycles' brightest by more than 10%;
-- refraction_pane (a Refraction BSDF): |bias| <= 0.5%;
+- refraction_pane (a Refraction BSDF): |bias| <= 0.5%; tinted_glass_pane
+  (a Principled glass of Specular Tint (1, 0.3, 0)): |bias| <= 1%;
 - glossy_env, the same cube under an image world: the largest 4x4 block's
   error <= 5% (its sky's lights widen the lobes they light by the solid
   angle each stands for, lightcuts_core/envmap.envmap_lights);
@@ -58,7 +59,10 @@ ERROR = {"glossy_sky": 0.01, "glossy_env": 0.01}
 # light is its glossy bounce, whose noise at spp 1 the samples average.
 # |bias| bound per kind: the Refraction BSDF pane, whose refraction without
 # Fresnel (Cycles' refraction-only closure) is 2.7% brighter than with (1-F)^2
-MAX_BIAS = {"refraction_pane": 0.005}
+# tinted_glass_pane (a Principled glass of Specular Tint (1, 0.3, 0)): its
+# refraction k (1 - F_d) per channel as Cycles, its smooth reflection still
+# untinted F_d (+0.78%, G B +0.95% +1.31%: lightcuts_core/shader_nodes.py)
+MAX_BIAS = {"refraction_pane": 0.005, "tinted_glass_pane": 0.01}
 GLOSSY_SAMPLES = {"glossy_floor": 32, "rough_glass_pane": 32, "rough_glass_sphere": 32, "rough_glass_backlit": 32}
 
 
@@ -111,7 +115,7 @@ def test_specular_paths_match_cycles(kind, addon, tmp_path):
     blocks = block_errors(img, ref)
     print(f"{kind}: mean |rel err| {100 * stats['mean_rel_err']:.2f}%, bias {100 * stats['bias']:+.2f}%, "
           f"brightest {y.max():.4g} / Cycles {yr.max():.4g}, largest 4x4 block error {100 * blocks.max():.2f}%, "
-          f"{stats['pixels']} px")
+          f"{stats['pixels']} px, R G B sums / Cycles' {img.reshape(-1, 3).sum(0) / ref.reshape(-1, 3).sum(0)}")
     assert stats["pixels"] > 1000
     assert stats["mean_rel_err"] <= MEAN_REL_ERR.get(kind, DEFAULT_MEAN_REL_ERR), stats
     assert y.max() <= SPIKE * yr.max(), (y.max(), yr.max())
