@@ -500,9 +500,10 @@ def release_spares():
     """Drop the calling thread's spare arrays, for a pass after which the
     thread shades no more tiles: the visibility grid's pilot in the render's
     process, whose tiles run in the workers (its runs of POINT_CHUNK points
-    left ~100 MiB of pool and parked arrays on the night city at 960x540).
-    numpy's large arrays are mapped pages, returned to the system when
-    freed; the thread's next tile makes new ones."""
+    left 123 MiB of pool and parked arrays allocated on the night city at
+    960x540: 80 MiB of address space, ~2 MiB resident, as pages are mapped
+    at first touch; docs/PERFORMANCE.md). The thread's next tile makes new
+    ones."""
     _spare.pool = _spare.parked = None
 
 

@@ -22,10 +22,11 @@ snapshot taken by a sampling thread (every 20 ms) whenever the phase's
 traced memory reached a new high (so: near its peak; a temporary that
 lives shorter than 20 ms can be missed, the phase's peak cannot). Then the
 process's peak RSS (getrusage ru_maxrss) and each worker process's VmHWM
-(/proc), and the parent's VmRSS before and after the visibility grid's
-pilot releases its block-cut buffers (blockcuts.release_spares). A site
-whose bytes grow with the pixels between two --size runs is image-sized;
-one that stays is bounded by tiles or batches.
+(/proc), and the parent's VmRSS and VmSize before and after the
+visibility grid's pilot releases its block-cut buffers
+(blockcuts.release_spares). A site whose bytes grow with the pixels
+between two --size runs is image-sized; one that stays is bounded by
+tiles or batches.
 """
 
 from __future__ import annotations
@@ -86,10 +87,11 @@ class SiteSampler:
         self._thread.join()
 
 
-def vm_rss():
-    """This process's resident memory now (bytes, /proc/self/status VmRSS)."""
+def vm_status(field="VmRSS"):
+    """This process's resident memory now (bytes, /proc/self/status VmRSS;
+    field "VmSize": its address space)."""
     with open("/proc/self/status") as f:
-        return next(int(line.split()[1]) for line in f if line.startswith("VmRSS:")) * 1024
+        return next(int(line.split()[1]) for line in f if line.startswith(field + ":")) * 1024
 
 
 def load(args):
@@ -185,9 +187,9 @@ def main(argv=None):
     released = []   # (allocated bytes, VmRSS before, after) of each release of the pilot's block-cut spares
 
     def release_measured(original=blockcuts.release_spares):
-        held, before = blockcuts.spare_bytes(), vm_rss()
+        held, before, size = blockcuts.spare_bytes(), vm_status(), vm_status("VmSize")
         original()
-        released.append((held, before, vm_rss()))
+        released.append((held, before, vm_status(), size, vm_status("VmSize")))
     blockcuts.release_spares = release_measured
     tracemalloc.start(1)
     base = tracemalloc.get_traced_memory()[0]
@@ -220,9 +222,9 @@ def main(argv=None):
             where = os.path.relpath(frame.filename, ROOT) if frame.filename.startswith(ROOT) else \
                 os.path.basename(frame.filename)
             print(f"  {st.size / MiB:9.1f} MiB in {st.count:5d} blocks  {where}:{frame.lineno}")
-    for held, before, after in released:
+    for held, before, after, size, size_after in released:
         print(f"\nthe pilot's block-cut spares released: {held / MiB:,.1f} MiB allocated, parent VmRSS "
-              f"{before / MiB:,.1f} -> {after / MiB:,.1f} MiB")
+              f"{before / MiB:,.1f} -> {after / MiB:,.1f} MiB, VmSize {size / MiB:,.1f} -> {size_after / MiB:,.1f} MiB")
     print(f"\nparent ru_maxrss {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:,.0f} MiB")
     pool = workers._POOL
     for w in (pool.workers if pool is not None else []):
