@@ -104,9 +104,20 @@ def test_a_killed_worker_tiles_rerun_elsewhere(client, scene, tmp_path):
     assert pids[killed[0]] not in _worker_pids(client).values()  # (it really died; its nanny started another)
 
 
-def test_cancel_cancels_every_future_and_leaves_no_worker_busy(client, tmp_path):
+def test_cancel_cancels_every_future_and_leaves_no_worker_busy(client, tmp_path, monkeypatch):
     # Slow tiles (exact render of 3,000 lights, seconds each): cancel after
     # the first one, while the second worker's and the first's next are running.
+    # (How long the render takes to return is bounded by cancel_futures'
+    # CANCEL_GRACE, tested on its own below; no clock is asserted here: the
+    # machine is shared.)
+    calls = []
+    real_cancel = cluster.cancel_futures
+
+    def spying(client_, futures, prefix):
+        calls.append(len(futures))
+        return real_cancel(client_, futures, prefix)
+
+    monkeypatch.setattr(cluster, "cancel_futures", spying)
     slow = testscenes.room_with_point_lights(3000, 48, 36)
     settings = RenderSettings(tile_size=24, reference=True, scheduler=SCHEDULER)
     client.wait_for_workers(2, timeout=120)
@@ -123,10 +134,10 @@ def test_cancel_cancels_every_future_and_leaves_no_worker_busy(client, tmp_path)
 
     renderer = Renderer(slow, threads=1)
     res = renderer.render(settings, progress=progress, cancel=cancel)
-    returned = time.monotonic()
     assert res.cancelled and asked
     assert 1 <= res.stats.tiles_done < res.stats.tiles == 4
-    assert returned - asked[0] < 2.0, f"cancel took {returned - asked[0]:.2f} s"
+    # (the render cancelled the futures of the tiles not done, through cancel_futures)
+    assert calls and sum(calls) >= res.stats.tiles - res.stats.tiles_done, calls
     # (Whether a tile was still running when the grace ended depends on when
     # the scheduler handed the next tile out: racy, so the restart rule is
     # tested on its own below, test_cancel_futures_stops_workers_still_busy.)
