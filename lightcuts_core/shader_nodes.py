@@ -878,7 +878,7 @@ def _tex_image(ctx, args, p):
     if ctx.footprint is not None and name and ctx._gradient_fn is not None:
         g = ctx._gradient_fn(name)                                 # (P,C,3) d attr / d world
         if g is not None:
-            scale = np.sqrt(np.linalg.norm(g[:, 0], axis=1) * np.linalg.norm(g[:, 1], axis=1))
+            scale = np.sqrt(np.sqrt(_dot3(g[:, 0], g[:, 0])) * np.sqrt(_dot3(g[:, 1], g[:, 1])))  # sqrt(|g_u| |g_v|)
             footprint = ctx.footprint * scale * float(p.get("footprint_scale", 1.0))
     interpolation, extension = p.get("interpolation", "Linear"), p.get("extension", "REPEAT")
     if p.get("tiles"):
