@@ -29,6 +29,12 @@ clamp. The clamp at y removes its share of L_o(y) again; a second level
 from each y, a point z at d(y, z) < d_min of weight
 w_z = w_y rho_d(y) (1 - d^2 / d_min^2) / K_2 (y's weighted rho_d as x's).
 The clamp at z is not compensated (the product of three fractions).
+The bounce limit k (Indirect Light bounces): a path x -> y -> VPL of depth
+b has b + 1 diffuse bounces (z: b + 2), so y may see only the VPLs of depth
+<= k - 1 and z those of depth <= k - 2 (its direct light: 2 bounces, no
+second level at k = 1). Done at k = 1 (Scene.vpl_spare_bounces,
+lightsets._with_vpl_depths: the points' receiver columns see no VPL, one
+level); at k >= 2 the points still see every VPL (render.light_setup).
 Measured: Cornell box at a clamp of 0.3 x the diagonal, bias -10.7%
 without compensation, -2.3% with one level of 8 rays, -0.55% with the
 second level of 1 ray (tests/core/test_clamp_compensation.py). y's diffuse lobe only: VPLs carry diffuse
@@ -45,6 +51,7 @@ import dataclasses
 import numpy as np
 
 from .instant_radiosity import _cosine_directions
+from .lightsets import COMPENSATION_LEVELS, compensation_objects
 from .shading import ShadingPoints
 from .specular import CameraPaths, _concat_points, _mix, _uniform
 
@@ -53,7 +60,7 @@ _PATH_LEVEL = np.uint64(0xC1A4 << 16)      # + i: the i-th point from a source p
 # Levels of compensation: 2 gathers back the clamp at the compensation points
 # too (their share of it; the clamp at the second level's points is not
 # compensated: the product of three fractions), SECOND_LEVEL_RAYS per point.
-LEVELS = 2
+LEVELS = COMPENSATION_LEVELS
 SECOND_LEVEL_RAYS = 1
 
 
@@ -81,7 +88,7 @@ def compensation_rays(points: ShadingPoints, point_ids: np.ndarray, n_rays: int,
     return parent, np.ascontiguousarray(origin, np.float32), np.ascontiguousarray(d, np.float32)
 
 
-def _level(points, point_ids, k, scene, tracer, tri_normal_geo, surface_points, d_min, offset):
+def _level(points, point_ids, k, scene, tracer, tri_normal_geo, surface_points, d_min, offset, level=1):
     """One level of compensation from ``points`` (their rho_d already
     weighted): k cosine rays each; (the secondary points at the hits closer
     than d_min with rho_d(y) x w folded in, (Y,) index of each one's source
@@ -105,9 +112,14 @@ def _level(points, point_ids, k, scene, tracer, tri_normal_geo, surface_points, 
         return None, None, int(parent.size)
     y = y.take(keep)
     w = w[keep]
-    # diffuse lobe only: rho_s = 0, no GGX lobe
+    # diffuse lobe only: rho_s = 0, no GGX lobe. Its object: the level's
+    # receiver column (lightsets._with_vpl_depths: with the VPLs' depths, a
+    # level-l point sees the VPLs of depth <= k - l, the bounce limit)
+    obj = y.object
+    if getattr(scene, "vpl_spare_bounces", None) is not None:
+        obj = compensation_objects(scene, y.object, level, len(y))
     y = ShadingPoints(y.position, y.normal, y.geo_normal, y.wo, y.diffuse * w.astype(np.float32),
-                      np.zeros_like(y.specular), y.exponent, smooth_normal=y.smooth_normal, object=y.object)
+                      np.zeros_like(y.specular), y.exponent, smooth_normal=y.smooth_normal, object=obj)
     return y, par[keep], int(parent.size)
 
 
@@ -136,8 +148,15 @@ def compensate(paths: CameraPaths, scene, tracer, tri_normal_geo, surface_points
     traced = 0
     added, owners = [], []                 # the levels' points and their indices into ``points``' samples
     src, src_ids, src_owner, k = points, point_ids, np.arange(len(points)), int(n_rays)
-    for _ in range(LEVELS):
-        ys, par, rays = _level(src, src_ids, k, scene, tracer, tri_normal_geo, surface_points, d_min, offset)
+    levels = LEVELS
+    spare = getattr(scene, "vpl_spare_bounces", None)
+    if spare is not None and len(spare):
+        # a level-l point's direct light has l diffuse bounces: at most k
+        # levels (k = spare.max() + 1, the depth-1 VPLs' k - 1); k = 1: one
+        levels = min(LEVELS, int(spare.max()) + 1)
+    for level in range(1, levels + 1):
+        ys, par, rays = _level(src, src_ids, k, scene, tracer, tri_normal_geo, surface_points, d_min, offset,
+                               level)
         traced += rays
         if ys is None:
             break

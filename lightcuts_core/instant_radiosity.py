@@ -159,10 +159,13 @@ def vpl_scene(scene, vpls: VPLs):
         oriented_intensity=np.ascontiguousarray(vpls.intensity, np.float32))
 
 
-def with_vpls(scene, vpls: VPLs, clamp: float):
+def with_vpls(scene, vpls: VPLs, clamp: float, bounces: int | None = None):
     """A shallow copy of ``scene`` lit by its own lights and the VPLs: the
     VPLs are appended to the oriented group (Scene.n_vpl of them, last) and
-    their G is clamped at the distance ``clamp`` (Scene.vpl_clamp)."""
+    their G is clamped at the distance ``clamp`` (Scene.vpl_clamp).
+    bounces: the bounce limit k the VPLs were traced with, for the clamp
+    compensation (Scene.vpl_spare_bounces = k - each VPL's bounce; its
+    points see only the VPLs within the limit); None: not set."""
     if scene.n_vpl:
         raise ValueError("with_vpls: the scene already holds VPLs")
     cat = lambda a, b: np.ascontiguousarray(np.concatenate([a, b]), np.float32)
@@ -173,7 +176,8 @@ def with_vpls(scene, vpls: VPLs, clamp: float):
         oriented_normal=cat(scene.oriented_normal, vpls.normal),
         oriented_intensity=cat(scene.oriented_intensity, vpls.intensity),
         n_vpl=len(vpls), vpl_clamp=float(clamp),
-        vpl_light_group=vpl_groups(scene, getattr(vpls, "source", None))).validate()
+        vpl_light_group=vpl_groups(scene, getattr(vpls, "source", None)),
+        vpl_spare_bounces=None if bounces is None else (int(bounces) - vpls.bounce.astype(np.int32))).validate()
 
 
 # --------------------------------------------------------------------------

@@ -99,6 +99,21 @@ OBJECT_CAMERA, OBJECT_SHADOW, OBJECT_HOLDOUT, OBJECT_CATCHER = 1, 2, 4, 8
 OBJECT_NO_GLOSSY, OBJECT_NO_TRANSMISSION = 16, 32
 
 # Scene fields (name -> dtype) of the light sets, None when absent
+# The clamp compensation's levels (clamp_compensation.LEVELS): a level-l
+# point receives the VPLs of depth <= k - l (LightSets._with_vpl_depths)
+COMPENSATION_LEVELS = 2
+
+
+def compensation_objects(scene, obj, level: int, n: int) -> np.ndarray:
+    """(n,) int32 the receiver column of n level-``level`` compensation
+    points of objects obj ((n,) int32, -1 unknown, or None):
+    level (O + 1) + o, o = O for no known object (_with_vpl_depths)."""
+    n_objects = max(len(scene.object_names), 1) if scene.tri_object is not None else 1
+    o = np.full(n, -1, np.int64) if obj is None else np.asarray(obj, np.int64)
+    o = np.where(o < 0, n_objects, o)
+    return (int(level) * (n_objects + 1) + o).astype(np.int32)
+
+
 SET_ARRAYS = {"light_set_omni": np.int32, "light_set_oriented": np.int32, "light_set_directional": np.int32,
               "light_set_flags": np.int32, "light_set_group": np.int32, "light_set_receivers": bool,
               "light_set_blockers": bool, "object_visibility": np.int32, "object_emission_set": np.int32}
@@ -220,6 +235,56 @@ class LightSets:
     @classmethod
     def _build(cls, scene):
         rules = cls._build_sets(scene)
+        spare = getattr(scene, "vpl_spare_bounces", None)
+        if rules is None and spare is not None and int(scene.n_vpl):
+            # (one plain set, for the VPLs' depth sets below)
+            rules = cls._build_sets(dataclasses.replace(scene, light_set_flags=np.array([SET_SHADOW], np.int32)))
+        rules = cls._with_vpl_groups(scene, rules)
+        if rules is not None and spare is not None and int(scene.n_vpl):
+            rules = cls._with_vpl_depths(scene, rules, np.asarray(spare))
+        return rules
+
+    @classmethod
+    def _with_vpl_depths(cls, scene, rules, spare):
+        """The clamp compensation's points see the VPLs within the bounce
+        limit (clamp_compensation.py): a path camera point -> level-l point
+        -> VPL of depth b has b + l diffuse bounces, so a level-l point
+        receives a VPL iff l <= spare = k - b. The VPLs of spare c <
+        COMPENSATION_LEVELS move to a set of their own (a copy of their set
+        but for the receivers), and the receivers get one block of O + 1
+        columns per level: column l (O + 1) + o is object o's level-l points
+        (compensation_objects; o = O: no known object), the last column the
+        level-0 points of no known object (object -1)."""
+        n_sets = rules.n_sets
+        receives = rules.receives
+        if receives is None:
+            n_objects = max(len(scene.object_names), 1) if scene.tri_object is not None else 1
+            receives = np.ones((n_sets, n_objects + 1), bool)
+        width = receives.shape[1]                       # O + 1
+        levels = COMPENSATION_LEVELS
+        vpl_start = scene.n_oriented - int(scene.n_vpl)
+        vset = rules.set_of["oriented"][vpl_start:].astype(np.int64)
+        reach = np.minimum(np.maximum(spare.astype(np.int64), 0), levels)   # (n_vpl,) levels that see it
+        moved = reach < levels
+        pair = vset[moved] * (levels + 1) + reach[moved]
+        pairs, inverse = np.unique(pair, return_inverse=True)
+        base, pair_reach = pairs // (levels + 1), pairs % (levels + 1)
+        new_set = rules.set_of["oriented"].copy()
+        new_set[vpl_start + np.flatnonzero(moved)] = n_sets + inverse
+        rules.set_of["oriented"] = new_set.astype(np.int32)
+        rows = np.concatenate([np.arange(n_sets), base])              # each set's original row
+        out = np.tile(receives[rows], (1, levels + 1))                 # (S', (L+1)(O+1))
+        for i, c in enumerate(pair_reach):                              # (a loop over a handful of sets)
+            out[n_sets + i, (int(c) + 1) * width:] = False              # levels > c do not see it
+        rules.receives = np.concatenate([out, receives[rows][:, -1:]], axis=1)
+        rules.shadow_class = rules.shadow_class[rows]
+        rules.group = rules.group[rows]
+        if rules.lobes is not None:
+            rules.lobes = rules.lobes[rows]
+        return rules
+
+    @classmethod
+    def _with_vpl_groups(cls, scene, rules):
         vpl_group = getattr(scene, "vpl_light_group", None)
         if rules is None or vpl_group is None or not np.any(vpl_group >= 0):
             return rules

@@ -612,7 +612,8 @@ class Renderer:
         if not settings.indirect:
             return self._setups[None]
         n_vpl = settings.vpl_count or max(8 * self.scene.n_lights, MIN_AUTO_VPLS)
-        key = (n_vpl, settings.indirect_bounces, settings.vpl_clamp, settings.seed)
+        compensated = bool(settings.vpl_compensation)
+        key = (n_vpl, settings.indirect_bounces, settings.vpl_clamp, settings.seed, compensated)
         if key not in self._setups:
             from .instant_radiosity import clamp_distance, generate_vpls, with_vpls
             timer = PhaseTimer(self.times)
@@ -621,7 +622,14 @@ class Renderer:
                                      seed=settings.seed, cancel=cancel)
                 clamp = settings.vpl_clamp or clamp_distance(vpls, self.scene)
             with timer("tree_build"):
-                scene = with_vpls(self.scene, vpls, clamp) if len(vpls) else self.scene
+                # compensated at k = 1: its points see no VPL (the bounce
+                # limit, lightsets._with_vpl_depths). Not yet at k >= 2: the
+                # depth sets split the VPL tree, and the camera points' cuts
+                # lose accuracy (tests/core/test_indirect.py, seed 2, k = 4:
+                # p99 1.2% -> 4.1%); there the compensation still sees every VPL
+                depths = compensated and int(settings.indirect_bounces) == 1
+                scene = (with_vpls(self.scene, vpls, clamp, settings.indirect_bounces if depths else None)
+                         if len(vpls) else self.scene)
                 forest = LightForest.build(scene, seed=self.seed) if len(vpls) else self.forest
             self._setups[key] = LightSetup(scene, forest, vpls)
         return self._setups[key]

@@ -341,6 +341,9 @@ class Scene:
     # instant_radiosity.with_vpls when the lights have groups (not saved:
     # VPLs exist only during a render); None = no group
     vpl_light_group: np.ndarray | None = None
+    # (n_vpl,) int32 k - each VPL's bounce (instant_radiosity.with_vpls, for
+    # the clamp compensation: lightsets._with_vpl_depths); None = not set
+    vpl_spare_bounces: np.ndarray | None = None
     light_group_names: tuple = ()
     world_light_group: int = -1                      # the background seen goes to this group's pass
     world_visibility: int = 7                        # AREA_* bits of the rays that see the background

@@ -150,3 +150,41 @@ def test_the_seed_changes_the_compensation_rays(cornell):
     # the same estimator: about as many points, of about the same total weight
     assert len(b.position) == pytest.approx(len(a.position), rel=0.1)
     assert b.diffuse.sum() == pytest.approx(a.diffuse.sum(), rel=0.1)
+
+
+def _exact(points, setup, renderer):
+    from lightcuts_core.lightcuts import refine_cuts
+    return refine_cuts(points, setup.forest, setup.scene, renderer.tracer, 0.0, 10 ** 7,
+                       renderer.offset_scale).radiance
+
+
+@pytest.mark.parametrize("level", [1, 2])
+def test_at_one_bounce_the_compensation_points_receive_only_direct_light(cornell, monkeypatch, level):
+    """The Indirect Light bounce limit k: a path camera point -> level-l
+    compensation point -> VPL of depth b has b + l diffuse bounces, so with
+    k = 1 the compensation points (both levels) see the direct lights only,
+    no VPL (as Cycles' paths of at most k bounces). Shaded exactly with the
+    render's lights and VPLs, their light equals the direct lights' alone;
+    the camera points still receive the VPLs (the test can fail)."""
+    from lightcuts_core import clamp_compensation
+    monkeypatch.setattr(clamp_compensation, "LEVELS", level)
+    renderer = Renderer(cornell)
+    settings = RenderSettings(indirect_bounces=1, vpl_compensation=4, **REF).resolve()[0]
+    setup = renderer.light_setup(settings)
+    direct = renderer._setups[None]
+    _, _, _, _, paths = renderer._camera_paths(setup.scene, settings, None)
+    out = compensate(paths, setup.scene, renderer.tracer, renderer.tri_normal_geo, surface_points,
+                     0.1 * setup.scene.diagonal(), 4, renderer.offset_scale)
+    added = np.flatnonzero(out.compensation)
+    if level == 2:      # (k = 1: no second level, its points' direct light would be 2 bounces)
+        monkeypatch.setattr(clamp_compensation, "LEVELS", 1)
+        first = compensate(paths, setup.scene, renderer.tracer, renderer.tri_normal_geo, surface_points,
+                           0.1 * setup.scene.diagonal(), 4, renderer.offset_scale)
+        assert added.size == np.count_nonzero(first.compensation)
+    assert added.size > 0
+    pts = out.points.take(added)
+    lit = _exact(pts, setup, renderer)
+    np.testing.assert_allclose(lit, _exact(pts, direct, renderer), rtol=1e-5, atol=1e-7 * lit.max())
+    # the camera points: the VPLs' light too
+    cam = out.points.take(np.flatnonzero(out.primary)[:4000])
+    assert (_exact(cam, setup, renderer) @ LUMINANCE).sum() > 1.01 * (_exact(cam, direct, renderer) @ LUMINANCE).sum()
