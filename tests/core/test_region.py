@@ -57,8 +57,11 @@ def test_region_renders_only_the_region_and_equals_the_full_render(renderer, blo
         np.testing.assert_array_equal(region.radiance[inside], full.radiance[inside])
         np.testing.assert_array_equal(region.cut_size[inside], full.cut_size[inside])
         return
-    whole = np.zeros_like(inside)      # the 4 x 4 blocks wholly inside the region
-    whole[8:28, 16:44] = True
+    # the 8 x 8 windows of four blocks wholly inside the region (a window's
+    # points may be grouped by normal, blockcuts._normal_groups, so a block's
+    # cut depends on its window's points)
+    whole = np.zeros_like(inside)
+    whole[8:24, 16:40] = True
     np.testing.assert_array_equal(region.radiance[whole], full.radiance[whole])
     edge = inside & ~whole
     diff = np.abs((full.radiance - region.radiance) @ LUM)
