@@ -32,6 +32,16 @@ def _convert(mat):
     return convert_material(mat)
 
 
+def _evaluate(program, n):
+    """A material's per-point program evaluated at n points of normal +z
+    seen from (0.6, 0, 0.8): its shader_nodes.Terms."""
+    from lightcuts_core import shader_nodes
+    z = np.tile(np.array([[0.0, 0.0, 1.0]], np.float32), (n, 1))
+    view = np.tile(np.array([[0.6, 0.0, 0.8]], np.float32), (n, 1))
+    ctx = shader_nodes.Context(n, np.zeros((n, 3), np.float32), z, z, view, None, lambda name: None)
+    return shader_nodes.evaluate(program, ctx)
+
+
 def _layer(roughness, ior, mu=1.0):
     """(albedo, W) of the Principled dielectric layer at view cosine mu
     (Cycles: albedo E(mu) W mix(F0, 1, s(mu)), W the multiscatter weight;
@@ -119,12 +129,7 @@ def test_glass_refraction_and_rough_glass(addon):
     info, warnings = _convert(mat)
     assert len(warnings) == 1 and "'Window'" in warnings[0] and "point, spot and sun" in warnings[0], warnings
     assert info.program is not None
-    from lightcuts_core import shader_nodes
-    n = 4
-    z = np.tile(np.array([[0.0, 0.0, 1.0]], np.float32), (n, 1))
-    view = np.tile(np.array([[0.6, 0.0, 0.8]], np.float32), (n, 1))
-    ctx = shader_nodes.Context(n, np.zeros((n, 3), np.float32), z, z, view, None, lambda name: None)
-    terms = shader_nodes.evaluate(info.program, ctx)
+    terms = _evaluate(info.program, 4)
     np.testing.assert_allclose(terms.transmission, 0)
     np.testing.assert_allclose(terms.transmission_roughness, 0.4, rtol=1e-6)
     w = terms.rough_transmission / np.array([0.9, 0.95, 1.0])
@@ -162,12 +167,7 @@ def test_refraction_bsdf_takes_no_fresnel(addon):
     refr.inputs["Roughness"].default_value = 0.3
     info, _ = _convert(mat)
     assert info.program is not None
-    from lightcuts_core import shader_nodes
-    n = 2
-    z = np.tile(np.array([[0.0, 0.0, 1.0]], np.float32), (n, 1))
-    view = np.tile(np.array([[0.6, 0.0, 0.8]], np.float32), (n, 1))
-    ctx = shader_nodes.Context(n, np.zeros((n, 3), np.float32), z, z, view, None, lambda name: None)
-    terms = shader_nodes.evaluate(info.program, ctx)
+    terms = _evaluate(info.program, 2)
     assert np.all(terms.rough_transmission > 0)
     np.testing.assert_array_equal(terms.transmission_fresnel, 0)
     glass_mat, gnt, gout = _material("Window")

@@ -26,7 +26,8 @@ from lightcuts_core.render import Renderer, RenderSettings
 from lightcuts_core.shading import ShadingPoints, eval_mg, ggx_mg, ggx_table
 from cut_bounds import assert_within_cut_bound
 from test_bounds import K, unit
-from test_microfacet import block_geometry, check_block_bound, check_directional_bound, check_omni_and_oriented_bounds, ggx_points
+from test_microfacet import (block_geometry, check_block_bound, check_directional_bound, check_omni_and_oriented_bounds,
+                             check_sampled_against_quadrature, ggx_points, lobe_quadrature, sampled_reflections)
 
 P = 12000
 B, AS = microfacet.DIST_BECKMANN, microfacet.DIST_ASHIKHMIN_SHIRLEY
@@ -167,44 +168,21 @@ def test_sampled_reflections_integrate_the_lobe(dist, rough, mu):
     name = {B: "BECKMANN", AS: "ASHIKHMIN_SHIRLEY"}[dist]
     prog = sn.Program([sn.Op("bsdf_glossy", 0, [[0.9, 0.6, 0.3], [rough], None],
                              {"multiscatter": False, "distribution": name})], 1, 0)
-    z = np.array([[0.0, 0.0, 1.0]], np.float32)
-    wo = np.array([[math.sqrt(1 - mu * mu), 0.0, mu]], np.float32)
-    terms = sn.evaluate(prog, sn.Context(1, z, z, z, wo, None, lambda name: None))
+    terms, wo, wi, mg, want = lobe_quadrature(prog, mu)
     assert microfacet.lobe_distribution(terms.ggx)[0] == dist
-    pts = ShadingPoints(np.zeros((1, 3)), z, z, wo, np.zeros((1, 3)), terms.specular, np.zeros(1), ggx=terms.ggx)
-    nt, nphi = 1500, 720
-    ct = (np.arange(nt) + 0.5) / nt
-    phi = (np.arange(nphi) + 0.5) * 2 * math.pi / nphi
-    ct, phi = np.meshgrid(ct, phi)
-    st = np.sqrt(1 - ct ** 2)
-    wi = np.stack([st * np.cos(phi), st * np.sin(phi), ct], -1).reshape(-1, 3).astype(np.float32)
-    mg, _, _ = eval_mg("directional", pts, np.zeros(len(wi), int), {"directional_direction": wi},
-                       np.arange(len(wi)))
-    want = mg.astype(np.float64).sum(0) * (2 * math.pi / (nt * nphi))
-    rng = np.random.default_rng(5)
     r = 400000
-    g = terms.ggx[0].astype(np.float64)
-    wo_r = np.repeat(wo.astype(np.float64), r, axis=0)
     codes = np.full(r, dist)
-    h = microfacet.sample_lobe(wo_r, np.full(r, g[0]), codes, rng.random(r), rng.random(r))
-    c = (wo_r * h).sum(1)
-    wi_s = 2 * c[:, None] * h - wo_r
-    f = microfacet.fresnel(np.clip(c, 0, 1).astype(np.float32), np.full(r, g[1], np.float32),
-                           *(np.repeat(g[None, j:j + 3], r, 0).astype(np.float32) for j in (2, 5, 8, 11)))
+    g, wo_r, h, c, wi_s, f = sampled_reflections(
+        terms, wo, r, np.random.default_rng(5),
+        lambda wo_r, g, u1, u2: microfacet.sample_lobe(wo_r, np.full(len(u1), g[0]), codes, u1, u2))
     w = microfacet.lobe_reflection_weight(np.full(r, g[0]), codes, np.full(r, mu), wi_s[:, 2], c, h[:, 2], f)
-    np.testing.assert_allclose(w.mean(0), want, rtol=0.015)
-    bands = np.linspace(0, 1, 6)
-    cos_q = wi[:, 2].astype(np.float64)
-    for lo, hi in zip(bands[:-1], bands[1:]):
-        q = mg[(cos_q >= lo) & (cos_q < hi), 1].astype(np.float64).sum() * (2 * math.pi / (nt * nphi))
-        s = w[(wi_s[:, 2] >= lo) & (wi_s[:, 2] < hi), 1].sum() / r
-        assert s == pytest.approx(q, abs=0.015 * want[1] + 1e-4), (lo, s, q)
+    check_sampled_against_quadrature(w, wi_s, wi, mg, want, rtol=0.015)
     # Cycles' pdf of the direction (Filter Glossy's): integrates to <= 1 over the hemisphere
     hq = wi.astype(np.float64) + wo.astype(np.float64)
     hq /= np.linalg.norm(hq, axis=1, keepdims=True)
     pdf = microfacet.lobe_reflection_pdf(np.full(len(wi), g[0]), np.full(len(wi), dist), np.full(len(wi), mu),
                                          hq[:, 2], (hq * wi).sum(1))
-    total = pdf.sum() * (2 * math.pi / (nt * nphi))
+    total = pdf.sum() * (2 * math.pi / len(wi))
     assert 0.5 < total <= 1.02
 
 

@@ -495,6 +495,53 @@ def test_block_bound_is_conservative_and_tighter(kind, monkeypatch):
     assert np.median(bound[diel].max(1) / old[diel].max(1)) < 0.5
 
 
+def lobe_quadrature(prog, mu, nt=1500, nphi=720):
+    """A one-closure program's lobe seen from cos(theta_o) = mu (normal +z):
+    its terms, wo (1, 3), and int M dw_i by midpoint quadrature over the
+    hemisphere: (terms, wo, wi (nt nphi, 3), mg (nt nphi, 3), want (3,))."""
+    z = np.array([[0.0, 0.0, 1.0]], np.float32)
+    wo = np.array([[math.sqrt(1 - mu * mu), 0.0, mu]], np.float32)
+    terms = sn.evaluate(prog, sn.Context(1, z, z, z, wo, None, lambda name: None))
+    pts = ShadingPoints(np.zeros((1, 3)), z, z, wo, np.zeros((1, 3)), terms.specular, np.zeros(1), ggx=terms.ggx)
+    ct = (np.arange(nt) + 0.5) / nt
+    phi = (np.arange(nphi) + 0.5) * 2 * math.pi / nphi
+    ct, phi = np.meshgrid(ct, phi)
+    st = np.sqrt(1 - ct ** 2)
+    wi = np.stack([st * np.cos(phi), st * np.sin(phi), ct], -1).reshape(-1, 3).astype(np.float32)
+    mg, _, _ = eval_mg("directional", pts, np.zeros(len(wi), int), {"directional_direction": wi},
+                       np.arange(len(wi)))
+    want = mg.astype(np.float64).sum(0) * (2 * math.pi / (nt * nphi))
+    return terms, wo, wi, mg, want
+
+
+def sampled_reflections(terms, wo, r, rng, sample_h):
+    """R reflections of the lobe about microfacet normals h = sample_h(wo_r,
+    g, u1, u2): (g (15,), wo_r (r, 3), h, c = wo.h, wi_s (r, 3), F (r, 3))."""
+    g = terms.ggx[0].astype(np.float64)
+    wo_r = np.repeat(wo.astype(np.float64), r, axis=0)
+    h = sample_h(wo_r, g, rng.random(r), rng.random(r))
+    c = (wo_r * h).sum(1)
+    wi_s = 2 * c[:, None] * h - wo_r
+    f = microfacet.fresnel(np.clip(c, 0, 1).astype(np.float32), np.full(r, g[1], np.float32),
+                           *(np.repeat(g[None, j:j + 3], r, 0).astype(np.float32) for j in (2, 5, 8, 11)))
+    return g, wo_r, h, c, wi_s, f
+
+
+def check_sampled_against_quadrature(w, wi_s, wi, mg, want, rtol):
+    """The mean sampled weight f cos / pdf equals the quadrature's integral,
+    and by bands of cos(theta_i) the sampled weight follows M's (the
+    sampling density is right, not only its normalisation)."""
+    r = len(w)
+    np.testing.assert_allclose(w.mean(0), want, rtol=rtol)
+    step = 2 * math.pi / len(wi)
+    bands = np.linspace(0, 1, 6)
+    cos_q = wi[:, 2].astype(np.float64)
+    for lo, hi in zip(bands[:-1], bands[1:]):
+        q = mg[(cos_q >= lo) & (cos_q < hi), 1].astype(np.float64).sum() * step
+        s = w[(wi_s[:, 2] >= lo) & (wi_s[:, 2] < hi), 1].sum() / r
+        assert s == pytest.approx(q, abs=rtol * want[1] + 1e-4), (lo, s, q)
+
+
 @pytest.mark.parametrize("rough", [0.25, 0.5, 0.8])
 @pytest.mark.parametrize("mu", [0.2, 0.5, 0.95])
 def test_sampled_reflections_integrate_the_lobe(rough, mu):
@@ -505,36 +552,10 @@ def test_sampled_reflections_integrate_the_lobe(rough, mu):
     follows M's (the density is the visible normals' one). (Sharper lobes
     at grazing views outrun the quadrature's grid.)"""
     prog = sn.Program([sn.Op("bsdf_glossy", 0, [[0.9, 0.6, 0.3], [rough], None])], 1, 0)
-    z = np.array([[0.0, 0.0, 1.0]], np.float32)
-    wo = np.array([[math.sqrt(1 - mu * mu), 0.0, mu]], np.float32)
-    terms = sn.evaluate(prog, sn.Context(1, z, z, z, wo, None, lambda name: None))
-    pts = ShadingPoints(np.zeros((1, 3)), z, z, wo, np.zeros((1, 3)), terms.specular, np.zeros(1), ggx=terms.ggx)
-    nt, nphi = 1500, 720
-    ct = (np.arange(nt) + 0.5) / nt
-    phi = (np.arange(nphi) + 0.5) * 2 * math.pi / nphi
-    ct, phi = np.meshgrid(ct, phi)
-    st = np.sqrt(1 - ct ** 2)
-    wi = np.stack([st * np.cos(phi), st * np.sin(phi), ct], -1).reshape(-1, 3).astype(np.float32)
-    mg, _, _ = eval_mg("directional", pts, np.zeros(len(wi), int), {"directional_direction": wi},
-                       np.arange(len(wi)))
-    want = mg.astype(np.float64).sum(0) * (2 * math.pi / (nt * nphi))
-    # sampled: R reflections of the lobe
-    rng = np.random.default_rng(3)
+    terms, wo, wi, mg, want = lobe_quadrature(prog, mu)
     r = 400000
-    g = terms.ggx[0].astype(np.float64)
-    wo_r = np.repeat(wo.astype(np.float64), r, axis=0)
-    h = microfacet.sample_vndf(wo_r, np.full(r, math.sqrt(g[0])), rng.random(r), rng.random(r))
-    c = (wo_r * h).sum(1)
-    wi_s = 2 * c[:, None] * h - wo_r
-    f = microfacet.fresnel(np.clip(c, 0, 1).astype(np.float32), np.full(r, g[1], np.float32),
-                           *(np.repeat(g[None, j:j + 3], r, 0).astype(np.float32) for j in (2, 5, 8, 11)))
+    g, wo_r, h, c, wi_s, f = sampled_reflections(
+        terms, wo, r, np.random.default_rng(3),
+        lambda wo_r, g, u1, u2: microfacet.sample_vndf(wo_r, np.full(len(u1), math.sqrt(g[0])), u1, u2))
     w = microfacet.reflection_weight(np.full(r, g[0]), np.full(r, mu), wi_s[:, 2], f)
-    got = w.mean(0)
-    np.testing.assert_allclose(got, want, rtol=0.01)
-    # the density: the fraction of the lobe's integral by bands of cos(theta_i)
-    bands = np.linspace(0, 1, 6)
-    cos_q = wi[:, 2].astype(np.float64)
-    for lo, hi in zip(bands[:-1], bands[1:]):
-        q = mg[(cos_q >= lo) & (cos_q < hi), 1].astype(np.float64).sum() * (2 * math.pi / (nt * nphi))
-        s = w[(wi_s[:, 2] >= lo) & (wi_s[:, 2] < hi), 1].sum() / r
-        assert s == pytest.approx(q, abs=0.01 * want[1] + 1e-4), (lo, s, q)
+    check_sampled_against_quadrature(w, wi_s, wi, mg, want, rtol=0.01)
