@@ -109,6 +109,8 @@ _OPTIONAL_MATERIAL_ARRAYS = {
     "mat_transmission_reflection": (np.float32, ("M", 3), 0.0),
     # the part of the refraction weight taking Fresnel's 1 - F (0: Refraction BSDF)
     "mat_transmission_fresnel": (np.float32, ("M",), 1.0),
+    # the smooth reflection's weight taking no F (a tinted Principled glass, surface.py)
+    "mat_transmission_reflection_constant": (np.float32, ("M", 3), 0.0),
     # Blender's material pass index (the Material Index pass, aovs.py)
     "mat_pass_index": (np.int32, ("M",), 0),
 }
@@ -272,6 +274,8 @@ class Scene:
     mat_ior: np.ndarray | None = None           # (M,) index of refraction >= 1
     mat_transmission_reflection: np.ndarray | None = None  # (M,3) its Fresnel reflection's weight
     mat_transmission_fresnel: np.ndarray | None = None  # (M,) the part of it taking 1 - F (surface.py)
+    # (M,3) its reflection's part without F (negative for a tint below 1)
+    mat_transmission_reflection_constant: np.ndarray | None = None
     mat_pass_index: np.ndarray | None = None    # (M,) int32 Blender pass index
     # Objects (the Object Index and Cryptomatte passes); None / () = one
     # unnamed object holding every triangle.

@@ -190,13 +190,18 @@ class Bundle:
     # (P,) the luminance of the refraction weights (smooth and rough) that
     # take no Fresnel transmittance (the Refraction BSDF, add_dielectric)
     t_free_w: np.ndarray
+    # (P,3) the smooth reflection's weight that takes no F: the reflected
+    # ray carries transmission_reflection_constant + transmission_reflection F
+    # (a tinted generalized Schlick Fresnel, add_rough_dielectric; negative
+    # for a tint below 1)
+    transmission_reflection_constant: np.ndarray
 
     @staticmethod
     def zeros(n: int) -> "Bundle":
         z3 = lambda: np.zeros((n, 3), np.float32)  # noqa: E731
         z1 = lambda: np.zeros(n, np.float32)  # noqa: E731
         return Bundle(z3(), z3(), z3(), z3(), z3(), z3(), z1(), z1(), z1(), z1(), z3(), z3(), z3(), z3(), z3(),
-                      z1(), z1(), z3(), z1(), z1(), z1(), z1(), z1())
+                      z1(), z1(), z3(), z1(), z1(), z1(), z1(), z1(), z3())
 
     def scaled(self, w: np.ndarray) -> "Bundle":
         w = np.asarray(w, np.float32)
@@ -257,10 +262,10 @@ class Bundle:
         False: the refraction takes no Fresnel transmittance (add_dielectric).
         fresnel_scale k (P,3) (None: 1): a tinted Fresnel of transmittance
         1 - R = k (1 - F_d), R = 1 - k (1 - F_d) (the Principled glass's,
-        _principled): the refraction (smooth and rough) times k, the rough
-        reflection's Fresnel (1 - k) + k F_d (GGX columns A, C); the smooth
-        reflection stays reflection F_d (surface.py has no constant term
-        for it)."""
+        _principled): the refraction (smooth and rough) times k, the
+        reflection's Fresnel (1 - k) + k F_d: the rough one's GGX columns A,
+        C, the smooth one's reflection (1 - k) + reflection k F_d
+        (add_dielectric's constant and F weights)."""
         from . import dielectric
         from .surface import MIRROR_ROUGHNESS
         refraction = np.asarray(refraction, np.float32)
@@ -271,12 +276,15 @@ class Bundle:
         refraction = refraction * fresnel_scale                   # (1 - R) = k (1 - F_d)
         rough = np.clip(np.asarray(roughness, np.float64), 0, 1)
         smooth = rough <= MIRROR_ROUGHNESS
+        # R = (1 - k) + k F_d of the reflection weight: constant (1 - k), F weight k
+        reflection_f = reflection * fresnel_scale
+        reflection_c = reflection * (1 - fresnel_scale)
         if smooth.all():
-            self.add_dielectric(refraction, reflection, ior, normal, fresnel)
+            self.add_dielectric(refraction, reflection_f, ior, normal, fresnel, reflection_c)
             return
         s1 = smooth.astype(np.float32)
-        self.add_dielectric(refraction * s1[:, None], reflection * s1[:, None], ior, normal * s1[:, None],
-                            fresnel)
+        self.add_dielectric(refraction * s1[:, None], reflection_f * s1[:, None], ior, normal * s1[:, None],
+                            fresnel, reflection_c * s1[:, None])
         r1 = 1.0 - s1
         front = np.einsum("ij,ij->i", np.asarray(ctx.geo_normal, np.float32), ctx.incoming) >= 0
         eta = np.where(front, ior, 1.0 / np.maximum(ior, 1e-6))
@@ -301,17 +309,26 @@ class Bundle:
         self.ior_w = self.ior_w + wi
         self.ior_sum = self.ior_sum + wi * ior
 
-    def add_dielectric(self, refraction, reflection, ior, normal, fresnel=True) -> None:
+    def add_dielectric(self, refraction, reflection, ior, normal, fresnel=True, reflection_constant=None) -> None:
         """A smooth interface: refraction and reflection weights (P,3), ior
-        (P,). fresnel False (Cycles' Refraction BSDF, MicrofacetFresnel::NONE
-        of a refraction-only closure: transmittance 1, 0 at total internal
-        reflection, no reflection): the refraction takes no (1 - F)."""
+        (P,): the reflected ray carries reflection_constant + reflection F
+        (reflection_constant (P,3), None: 0; the tinted Principled glass's
+        (1 - k), add_rough_dielectric). fresnel False (Cycles' Refraction
+        BSDF, MicrofacetFresnel::NONE of a refraction-only closure:
+        transmittance 1, 0 at total internal reflection, no reflection):
+        the refraction takes no (1 - F)."""
         refraction = np.asarray(refraction, np.float32)
+        reflection = np.asarray(reflection, np.float32)
         if not fresnel:
             self.t_free_w = self.t_free_w + np.maximum(refraction @ LUMINANCE, 0)
         self.transmission = self.transmission + refraction
         self.transmission_reflection = self.transmission_reflection + reflection
-        w = np.maximum((refraction + reflection) @ LUMINANCE, 0)
+        weight = refraction + reflection
+        if reflection_constant is not None:
+            reflection_constant = np.asarray(reflection_constant, np.float32)
+            self.transmission_reflection_constant = self.transmission_reflection_constant + reflection_constant
+            weight = weight + reflection_constant
+        w = np.maximum(weight @ LUMINANCE, 0)
         self.ior_w = self.ior_w + w
         self.ior_sum = self.ior_sum + w * ior
         self.normal_sum = self.normal_sum + w[:, None] * normal
@@ -346,6 +363,8 @@ class Terms:
     # (P,) the part of the refraction weights taking the Fresnel
     # transmittance 1 - F (surface.SurfaceSample's; None: all)
     transmission_fresnel: np.ndarray | None = None
+    # (P,3) the smooth reflection's weight taking no F (surface.SurfaceSample's; None: 0)
+    transmission_reflection_constant: np.ndarray | None = None
 
 
 def resolve(bundle: Bundle, shading_normal: np.ndarray) -> Terms:
@@ -406,11 +425,17 @@ def resolve(bundle: Bundle, shading_normal: np.ndarray) -> Terms:
         # (not clipped to 1: a tinted glass's k (1 - F_d) sqrt(Base) weight,
         # add_rough_dielectric, has k up to 1 / (1 - F0); the ray carries <= 1)
         transmission=np.clip(bundle.transmission * cover, 0, None).astype(np.float32),
-        transmission_reflection=np.clip(bundle.transmission_reflection * cover, 0, 1).astype(np.float32),
+        # (nor this: a tinted glass's F weight k up to 1 / (1 - F0), its
+        # constant 1 - k below 0; Cycles clips neither a Glass BSDF's colour)
+        transmission_reflection=np.clip(bundle.transmission_reflection * cover, 0, None).astype(np.float32),
         ior=np.maximum(ior, 1.0).astype(np.float32),
         rough_transmission=rough_t,
         transmission_roughness=t_rough,
         transmission_fresnel=t_fresnel,
+        # (negative where the tint is below 1: R = f0 T at F = F0, surface.py)
+        transmission_reflection_constant=(
+            np.clip(bundle.transmission_reflection_constant * cover, -1, 1).astype(np.float32)
+            if np.abs(bundle.transmission_reflection_constant).max(initial=0) > 0 else None),
     )
 
 

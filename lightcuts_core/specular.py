@@ -15,7 +15,9 @@ throughput beta, with the surface's coverage ``alpha``, into
   counted twice);
 - a dielectric (Cycles' sharp Glass BSDF, Principled transmission):
   with the Fresnel reflectance F = fresnel_dielectric(cos_i, eta),
-  ``beta * alpha * transmission_reflection * F`` reflects and
+  ``beta * alpha * (transmission_reflection_constant + transmission_reflection * F)``
+  reflects (the constant: a tinted Principled glass's generalized Schlick
+  Fresnel, surface.py) and
   ``beta * alpha * transmission * (1 - q F)`` refracts (Snell; eta = ior
   entering through the front face, 1 / ior leaving; total internal
   reflection refracts nothing; q = surface.SurfaceSample.transmission_
@@ -611,6 +613,7 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
 
     # Dielectric: Fresnel reflection and refraction.
     tw = coverage * surf.transmission
+    rc = getattr(surf, "transmission_reflection_constant", None)
     rows = np.flatnonzero(alive & ((tw.max(1) > 0)
                                    | (getattr(surf, "transmission_reflection", surf.transmission).max(1) > 0)))
     if rows.size:
@@ -622,10 +625,15 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
         # (1 - q F): q the part of the refraction taking Fresnel (surface.py)
         tf = getattr(surf, "transmission_fresnel", None)
         qf = f if tf is None else f * tf[rows].astype(np.float64)
-        # Reflection: F of the interface's reflection weight (Glass BSDF:
-        # its colour, as the refraction's; Principled: untinted).
+        # Reflection: constant + F of the interface's reflection weight
+        # (Glass BSDF: its colour, as the refraction's, no constant;
+        # Principled: Cycles' generalized Schlick R = (1 - k) + k F per
+        # channel, surface.py; at total internal reflection F = 1, R = all)
         rw = coverage * getattr(surf, "transmission_reflection", surf.transmission)
-        add(rows, rw[rows] * f[:, None], _reflect(dd, nn),
+        r_weight = rw[rows] * f[:, None]
+        if rc is not None:
+            r_weight = np.maximum(r_weight + coverage[rows] * rc[rows], 0)
+        add(rows, r_weight, _reflect(dd, nn),
             (g[rows] + 1, tr[rows], tp[rows], b[rows] + 1),
             (g[rows] + 1 <= limits.glossy) & (b[rows] + 1 <= limits.max_bounces), False, AREA_GLOSSY,
             _PATH_REFLECT)

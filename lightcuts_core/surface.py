@@ -32,10 +32,18 @@ Per hit point (``SurfaceSample``, structure of arrays, P points):
   it leaves). With F = the dielectric Fresnel reflectance of the interface
   at the hit (real Fresnel, ior, cosine to the shading normal), the
   refracted ray carries ``transmission * (1 - F)`` and the reflected ray
-  ``transmission_reflection * F``. Glass BSDF of colour C: both C.
-  Principled transmission weight t (metallic m): reflection (1-m) t,
-  refraction (1-m) t sqrt(Base Color) (Cycles' transmission tint).
-  Refraction BSDF of colour C: C and 0 (no reflection).
+  ``transmission_reflection_constant + transmission_reflection * F``
+  (``transmission_reflection_constant (P,3)``, None: 0). Glass BSDF of
+  colour C: both C, no constant. Principled transmission weight t
+  (metallic m), Specular Tint T: Cycles' generalized Schlick Fresnel
+  R = mix(f0, 1, s), f0 = saturate(F0 T), s = saturate((F - F0) / (1 - F0))
+  (F0 = ((ior-1)/(ior+1))^2), that is R = (1 - k) + k F with
+  k = (1 - f0) / (1 - F0) per channel: reflection weight (1-m) t k, its
+  constant (1-m) t (1 - k), refraction (1-m) t k sqrt(Base Color) (Cycles'
+  transmission tint: (1 - R) sqrt(Base) = k (1 - F) sqrt(Base)); T = 1:
+  k = 1, no constant. The constant is negative where T < 1 (k > 1: R =
+  f0 at F = F0), the reflected weight never (F >= F0). Refraction BSDF of
+  colour C: C and 0 (no reflection).
 - ``transmission_fresnel (P,)`` q in [0, 1]: the part of the refraction
   weights (smooth and rough) that takes the Fresnel transmittance; the
   refraction carries ``(1 - q F)`` where the text says ``(1 - F)``. 1 for
@@ -127,6 +135,7 @@ class SurfaceSample:
     rough_transmission: np.ndarray | None = None      # (P,3) (the module docstring); None: none
     transmission_roughness: np.ndarray | None = None  # (P,)
     transmission_fresnel: np.ndarray | None = None    # (P,) (the module docstring); None: 1
+    transmission_reflection_constant: np.ndarray | None = None   # (P,3) (the module docstring); None: 0
 
     def __len__(self) -> int:
         return int(self.alpha.shape[0])
@@ -203,8 +212,8 @@ def _blurred_glass(sample: SurfaceSample, hit: SurfaceHit) -> SurfaceSample:
     blurred roughness sqrt(floor) is above MIRROR_ROUGHNESS becomes a rough
     one (dielectric.py) of that roughness: its refraction the rough
     refraction (W = 1, a sharp glass's compensation), its reflection a GGX
-    lobe of Fresnel F_d(c, eta) (C = the reflection weight; eta = ior
-    through the front face, 1 / ior through the back), added to the point's
+    lobe of Fresnel A + C F_d(c, eta) (A the reflection's constant, C its
+    F weight; eta = ior through the front face, 1 / ior through the back), added to the point's
     GGX lobe if it has one (its eta kept). Points with a Phong lobe and no
     GGX lobe stay smooth."""
     floor = np.asarray(hit.alpha_floor, np.float64)
@@ -215,6 +224,9 @@ def _blurred_glass(sample: SurfaceSample, hit: SurfaceHit) -> SurfaceSample:
         if lift.any():
             sample.transmission_roughness = np.where(lift, np.maximum(sample.transmission_roughness, rough),
                                                      sample.transmission_roughness).astype(np.float32)
+    constant = sample.transmission_reflection_constant
+    if constant is None:
+        constant = np.zeros((n, 3), np.float32)
     glass = (sample.transmission.max(1) > 0) | (sample.transmission_reflection.max(1) > 0)
     rows = np.flatnonzero(glass & (rough > MIRROR_ROUGHNESS))
     if sample.ggx is None:
@@ -239,12 +251,14 @@ def _blurred_glass(sample: SurfaceSample, hit: SurfaceHit) -> SurfaceSample:
     g = ggx[rows]
     g[:, 1] = np.where(empty, np.where(front, ior, 1.0 / np.maximum(ior, 1e-6)), g[:, 1])
     g[:, 0] = np.maximum(g[:, 0], (floor[rows] ** 2).astype(np.float32))          # a2 = alpha^2
+    g[:, 2:5] += constant[rows]                                                 # A: the constant
     g[:, 8:11] += sample.transmission_reflection[rows]                          # C: F_d(c, eta)
     ggx[rows] = g
     sample.ggx = ggx
     sample.specular = np.array(sample.specular, np.float32, copy=True)
-    sample.specular[rows] += sample.transmission_reflection[rows]                # (the lobe's Fresnel bound)
-    for name in ("transmission", "transmission_reflection"):
+    sample.specular[rows] += sample.transmission_reflection[rows] + constant[rows]   # (the lobe's Fresnel bound)
+    sample.transmission_reflection_constant = constant
+    for name in ("transmission", "transmission_reflection", "transmission_reflection_constant"):
         arr = np.array(getattr(sample, name), np.float32, copy=True)
         arr[rows] = 0
         setattr(sample, name, arr)
@@ -266,6 +280,7 @@ def evaluate_surface(scene, hit: SurfaceHit) -> SurfaceSample:
         ior=np.take(scene.mat_ior, mat),
         transmission_reflection=np.take(scene.mat_transmission_reflection, mat, axis=0),
         transmission_fresnel=np.take(scene.mat_transmission_fresnel, mat).astype(np.float32),
+        transmission_reflection_constant=np.take(scene.mat_transmission_reflection_constant, mat, axis=0),
     )
     programs = _programs(scene)
     if not programs or len(hit) == 0:
@@ -293,6 +308,8 @@ def evaluate_surface(scene, hit: SurfaceHit) -> SurfaceSample:
             getattr(sample, name)[rows] = getattr(terms, name)
         if terms.transmission_fresnel is not None:
             sample.transmission_fresnel[rows] = terms.transmission_fresnel
+        sample.transmission_reflection_constant[rows] = (0 if terms.transmission_reflection_constant is None
+                                                         else terms.transmission_reflection_constant)
         if terms.ggx is not None:
             if sample.ggx is None:
                 sample.ggx = np.zeros((len(hit), terms.ggx.shape[1]), np.float32)

@@ -104,6 +104,8 @@ def caustics_warnings(scene, lc_scene, indirect: bool) -> list[str]:
         lc_scene.mat_transmission, np.float32).reshape(-1, 3)
     refl = np.zeros_like(spec) if lc_scene.mat_transmission_reflection is None else np.asarray(
         lc_scene.mat_transmission_reflection, np.float32).reshape(-1, 3)
+    if getattr(lc_scene, "mat_transmission_reflection_constant", None) is not None:
+        refl = refl + np.asarray(lc_scene.mat_transmission_reflection_constant, np.float32).reshape(-1, 3)
     glossy = [names[m] for m in used if max(spec[m].max(), refl[m].max()) >= CAUSTIC_MIN_REFLECTANCE]
     refracting = [names[m] for m in used if trans[m].max() > 0]
     if bool(getattr(cycles, "caustics_reflective", True)) and glossy:

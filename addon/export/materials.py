@@ -26,7 +26,8 @@ not evaluate per point) are its mean over a grid of UV points. The terms:
   (they are those of the covered part, the renderer weights them by alpha).
 - emission (Emission shader, Principled emission colour x strength).
 - a smooth dielectric interface: refracted and reflected weights and IOR
-  (the rays carry ``transmission (1 - F)`` and ``transmission_reflection F``).
+  (the rays carry ``transmission (1 - F)`` and ``transmission_reflection_constant
+  + transmission_reflection F``, lightcuts_core/surface.py).
 
 Per closure (Cycles 5.0, intern/cycles/kernel/svm/closure.h):
 
@@ -35,7 +36,8 @@ Per closure (Cycles 5.0, intern/cycles/kernel/svm/closure.h):
   layers it as ``(1-a) Transparent + a (emission + m metal + (1-m) (t glass
   + (1-t) (dielectric specular over diffuse)))``. Metal: a GGX lobe of
   F82-tint Fresnel (F0 = B, tint = Specular Tint), weight m.
-  Glass: reflection weight (1-m) t, refraction (1-m) t sqrt(B) (Cycles'
+  Glass: Cycles' generalized Schlick Fresnel R = mix(F0 T, 1, s) of both
+  lobes: reflection (1-m) t R, refraction (1-m) t (1 - R) sqrt(B) (Cycles'
   transmission tint), index IOR. Dielectric: ``F0 = ((IOR-1)/(IOR+1))^2 2 s``
   (0.04 for IOR 1.5, s = 0.5: the Specular IOR Level scales F0, 0.5
   meaning unchanged) and the IOR of that F0; a GGX lobe of the real
@@ -92,6 +94,9 @@ class MaterialInfo:
     transmission_reflection: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3, np.float32))
     ior: float = 1.5
     transmission_fresnel: float = 1.0  # the part of the refraction taking 1 - F (0: Refraction BSDF)
+    # (3,) the reflection's part taking no F (a tinted Principled glass, lightcuts_core/surface.py)
+    transmission_reflection_constant: np.ndarray = dataclasses.field(
+        default_factory=lambda: np.zeros(3, np.float32))
     program: object = None  # shader_nodes.Program when the material varies per point
 
 
@@ -160,6 +165,8 @@ def _info_from_terms(info: MaterialInfo, terms, row=None) -> None:
         # of the constants, e.g. the caustics warnings)
         info.transmission = np.clip(info.transmission + pick(terms.rough_transmission), 0, 1).astype(np.float32)
     info.transmission_reflection = pick(terms.transmission_reflection).astype(np.float32)
+    if getattr(terms, "transmission_reflection_constant", None) is not None:
+        info.transmission_reflection_constant = pick(terms.transmission_reflection_constant).astype(np.float32)
     info.ior = float(pick(terms.ior))
     if getattr(terms, "transmission_fresnel", None) is not None:
         info.transmission_fresnel = float(pick(terms.transmission_fresnel))
@@ -301,7 +308,7 @@ class MaterialTable:
         """The Scene's optional per-material surface terms (surface.py):
         mat_alpha (M,), mat_emission (M,3), mat_transmission (M,3),
         mat_transmission_reflection (M,3), mat_ior (M,),
-        mat_transmission_fresnel (M,)."""
+        mat_transmission_fresnel (M,), mat_transmission_reflection_constant (M,3)."""
         return {
             "mat_alpha": np.array([m.alpha for m in self.infos], np.float32),
             "mat_emission": np.array([m.emission for m in self.infos], np.float32).reshape(-1, 3),
@@ -310,6 +317,8 @@ class MaterialTable:
                                                     np.float32).reshape(-1, 3),
             "mat_ior": np.array([m.ior for m in self.infos], np.float32),
             "mat_transmission_fresnel": np.array([m.transmission_fresnel for m in self.infos], np.float32),
+            "mat_transmission_reflection_constant": np.array(
+                [m.transmission_reflection_constant for m in self.infos], np.float32).reshape(-1, 3),
         }
 
     def arrays(self):

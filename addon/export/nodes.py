@@ -330,7 +330,6 @@ class ProgramBuilder:
             if s is not None and (s.is_linked or s.default_value > 0):
                 self.problems.append(f"'{key}' of {node.name} is not supported (ignored)")
         self._normal_warning(node)
-        self._glass_tint_warning(node)
         return self.emit("principled", [
             self.input(node, "Base Color", v), self.input(node, "Metallic", f), self.input(node, "Roughness", f),
             self.input(node, "IOR", f), self.input(node, "Alpha", f), self._normal_in(node),
@@ -339,23 +338,6 @@ class ProgramBuilder:
             self.input(node, "Emission Strength", f)],
             # the node's distribution: Multiscatter GGX (default) or GGX (no multiscatter weight)
             {"multiscatter": getattr(node, "distribution", "MULTI_GGX") != "GGX"})
-
-    def _glass_tint_warning(self, node):
-        """A tinted Specular Tint on the Principled glass: Cycles tints the
-        dielectric's Fresnel of both lobes (generalized Schlick, f0 = F0 x
-        tint); the engine tints the refraction and the rough reflection
-        (shader_nodes._principled) but a smooth glass's mirror reflection
-        (roughness <= surface.MIRROR_ROUGHNESS) keeps the untinted F."""
-        from lightcuts_core.surface import MIRROR_ROUGHNESS
-        t, tint, r = (node.inputs.get(k) for k in ("Transmission Weight", "Specular Tint", "Roughness"))
-        if t is None or tint is None or r is None:
-            return
-        glass = t.is_linked or t.default_value > 0
-        tinted = tint.is_linked or any(abs(c - 1.0) > 1e-6 for c in tuple(tint.default_value)[:3])
-        smooth = r.is_linked or r.default_value <= MIRROR_ROUGHNESS
-        if glass and tinted and smooth:
-            self.problems.append(f"'Specular Tint' of {node.name} on its smooth glass: the refraction is "
-                                 "tinted as Cycles tints it, the mirror reflection is not (rendered untinted)")
 
     def _normal_in(self, node):
         s = node.inputs.get("Normal")

@@ -12,7 +12,8 @@ luminance exceeds 1% of the mean:
 - mean relative luminance error <= 3% (1.5% for glossy_sky);
 - no spikes: no pixel brighter than Cycles' brightest by more than 10%;
 - refraction_pane (a Refraction BSDF): |bias| <= 0.5%; tinted_glass_pane
-  (a Principled glass of Specular Tint (1, 0.3, 0)): |bias| <= 1%;
+  (a Principled glass of Specular Tint (1, 0.3, 0)): mean error <= 1%,
+  |bias| <= 0.3%;
 - glossy_env, the same cube under an image world: the largest 4x4 block's
   error <= 5% (its sky's lights widen the lobes they light by the solid
   angle each stands for, lightcuts_core/envmap.envmap_lights);
@@ -42,7 +43,10 @@ import check_units  # noqa: E402
 import specular_scenes  # noqa: E402
 
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
-MEAN_REL_ERR = {"glossy_sky": 0.015}
+# tinted_glass_pane: both lobes' generalized Schlick Fresnel tinted as Cycles
+# tints them (lightcuts_core/surface.py): 0.29%, bias +0.06% (1.27%, +0.78%
+# with the smooth reflection's untinted F_d: G B +0.95% +1.31%)
+MEAN_REL_ERR = {"glossy_sky": 0.015, "tinted_glass_pane": 0.01}
 DEFAULT_MEAN_REL_ERR = 0.03
 SPIKE = 1.10
 BLOCK_ERR = 0.05
@@ -60,9 +64,8 @@ ERROR = {"glossy_sky": 0.01, "glossy_env": 0.01}
 # |bias| bound per kind: the Refraction BSDF pane, whose refraction without
 # Fresnel (Cycles' refraction-only closure) is 2.7% brighter than with (1-F)^2
 # tinted_glass_pane (a Principled glass of Specular Tint (1, 0.3, 0)): its
-# refraction k (1 - F_d) per channel as Cycles, its smooth reflection still
-# untinted F_d (+0.78%, G B +0.95% +1.31%: lightcuts_core/shader_nodes.py)
-MAX_BIAS = {"refraction_pane": 0.005, "tinted_glass_pane": 0.01}
+# refraction k (1 - F_d) and reflection (1 - k) + k F_d per channel as Cycles
+MAX_BIAS = {"refraction_pane": 0.005, "tinted_glass_pane": 0.003}
 GLOSSY_SAMPLES = {"glossy_floor": 32, "rough_glass_pane": 32, "rough_glass_sphere": 32, "rough_glass_backlit": 32}
 
 

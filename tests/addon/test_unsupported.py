@@ -71,16 +71,6 @@ def _set_principled_diffuse_roughness(scene):
     return _principled(scene, "Clay", "Diffuse Roughness", 0.5)
 
 
-def _set_principled_glass_tint(scene):
-    mat = bpy.data.materials.new("TintedGlass")
-    bsdf = next(n for n in mat.node_tree.nodes if n.bl_idname == "ShaderNodeBsdfPrincipled")
-    bsdf.inputs["Transmission Weight"].default_value = 1.0
-    bsdf.inputs["Roughness"].default_value = 0.0
-    bsdf.inputs["Specular Tint"].default_value = (1.0, 0.3, 0.0, 1.0)
-    bpy.data.objects["Box"].data.materials.append(mat)
-    return ("Material 'TintedGlass'", "'Specular Tint'", bsdf.name, "mirror reflection")
-
-
 def _set_diffuse_visibility_indirect(scene):
     scene.lightcuts.use_indirect = True
     bpy.data.objects["Box"].visible_diffuse = False
@@ -158,7 +148,7 @@ def _set_pass_vector(scene):
 
 KINDS = {f.__name__[5:]: f for f in (
     _set_catcher_motion, _set_catcher_indirect, _set_linking_indirect, _set_light_no_shadow_indirect, _set_volume_visibility,
-    _set_principled_anisotropic, _set_principled_diffuse_roughness, _set_principled_glass_tint,
+    _set_principled_anisotropic, _set_principled_diffuse_roughness,
     _set_diffuse_visibility_indirect, _set_object_light_group, _set_rolling_shutter,
     _set_dof_ratio, _set_volume_material, _set_world_volume,
     _set_displacement, _set_hair, _set_volume_object, _set_pass_vector)}
@@ -202,6 +192,20 @@ def test_honoured_settings_give_no_warning(empty_scene):
     box.is_shadow_catcher = True                 # (lightcuts_core.shadow_catcher) and its pass
     bpy.context.view_layer.cycles.use_pass_shadow_catcher = True
     assert _warnings(empty_scene) == []
+
+
+def test_tinted_smooth_glass_gives_no_warning(empty_scene):
+    """A smooth Principled glass of Specular Tint (1, 0.3, 0): both lobes'
+    generalized Schlick Fresnel tinted as Cycles tints it (lightcuts_core/
+    surface.py; tinted_glass_pane in test_specular_cycles), nothing named."""
+    basic_scene(empty_scene)
+    mat = bpy.data.materials.new("TintedGlass")
+    bsdf = next(n for n in mat.node_tree.nodes if n.bl_idname == "ShaderNodeBsdfPrincipled")
+    bsdf.inputs["Transmission Weight"].default_value = 1.0
+    bsdf.inputs["Roughness"].default_value = 0.0
+    bsdf.inputs["Specular Tint"].default_value = (1.0, 0.3, 0.0, 1.0)
+    bpy.data.objects["Box"].data.materials.append(mat)
+    assert [w for w in _warnings(empty_scene) if "TintedGlass" in w] == []
 
 
 @pytest.mark.parametrize("kind", sorted(KINDS))

@@ -106,8 +106,10 @@ def test_principled_glass_fresnel_takes_the_specular_tint(rough):
     refraction by 1 - mix(F0 T, 1, s) (Cycles' generalized Schlick glass)
     instead of the untinted 1 - F_d: against the white-tint glass (same
     multiscatter weight, same sqrt(Base Color)), the refraction scales by
-    T_cycles / (1 - F_d) at every view cosine; the rough reflection's
-    Fresnel columns give A + C F_d = R_cycles (W times it)."""
+    T_cycles / (1 - F_d) at every view cosine; the reflection gives
+    R_cycles per channel: the rough one's Fresnel columns A + C F_d (W
+    times it), the smooth one's constant + weight F_d (specular.py; the
+    untinted F_d gave R 0.70 / 1.00 x Cycles' in G / B at c = 1)."""
     from lightcuts_core.microfacet import fresnel as ggx_fresnel
     ior, tint = 1.45, (1.0, 0.3, 0.0)
     tinted = _principled_glass_terms(tint, rough, ior)
@@ -129,3 +131,11 @@ def test_principled_glass_fresnel_takes_the_specular_tint(rough):
                                           *(np.repeat(terms.ggx[v:v + 1, j:j + 3], 3, 0) for j in (2, 5, 8)))
             w_ms = white.ggx[v, 8:11]            # W (C = W for the white glass)
             np.testing.assert_allclose(g(tinted), w_ms[None, :] * r_c, rtol=1e-4, atol=1e-6)
+    else:
+        assert white.transmission_reflection_constant is None
+        for v in range(len(MUS)):
+            r = tinted.transmission_reflection_constant[v] + tinted.transmission_reflection[v] * fd[:, None]
+            np.testing.assert_allclose(r, r_c, rtol=1e-5, atol=1e-7)
+            # energy: reflection + refraction without the transmission tint = 1, as Cycles'
+            np.testing.assert_allclose(r + t_tinted[v] * (1 - fd[:, None]) / np.sqrt([0.9, 0.6, 0.3]), 1,
+                                       rtol=1e-5)
