@@ -3,17 +3,30 @@ occlusion for shadow rays, in large batches.
 
 One ``EmbreeScene.run`` call traces on one core and releases the GIL, so a
 batch is split over a pool of threads.
+
+The triangles reach Embree as shared buffers (``_shared_mesh``): Embree
+reads the scene's (T,3,3) float32 vertices where they lie (in a worker
+process, the set-up's block of shared memory: one copy for every
+process) instead of embreex's ``TriangleMesh`` copy, 60 B per triangle
+(16-byte vertices and corner indices) filled element by element (~10 s per
+million triangles); the BVH and its hits are the same (the same vertex
+values; docs/PERFORMANCE.md, "Memory and scale").
 """
 
 from __future__ import annotations
 
+import ctypes
 import dataclasses
+import glob
+import mmap
 import os
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
+import embreex
+from embreex import rtcore as rtc
 from embreex import rtcore_scene as rtcs
 from embreex.mesh_construction import TriangleMesh
 
@@ -40,6 +53,114 @@ def default_threads() -> int:
         return max(1, os.cpu_count() or 1)
 
 
+# Embree reads the scene's vertices in place (False: embreex's copy, as
+# before; benchmarks compare the two).
+SHARED_VERTICES = True
+
+# Embree 4's C API (embree4/rtcore_common.h, rtcore_buffer.h, rtcore_geometry.h)
+_RTC_GEOMETRY_TYPE_TRIANGLE = 0
+_RTC_BUFFER_TYPE_INDEX, _RTC_BUFFER_TYPE_VERTEX = 0, 1
+_RTC_FORMAT_UINT3, _RTC_FORMAT_FLOAT3 = 0x5003, 0x9003
+
+_EMBREE_LIB = None   # ctypes.CDLL of embreex's libembree4, False where it cannot be used
+
+
+def _embree_library():
+    """The Embree 4 library embreex's modules are linked against (its wheel's
+    embreex.libs, or the system's libembree4), with the few entry points
+    _shared_mesh calls declared; None when not found."""
+    global _EMBREE_LIB
+    if _EMBREE_LIB is None:
+        _EMBREE_LIB = False
+        here = os.path.dirname(os.path.dirname(os.path.abspath(embreex.__file__)))
+        for path in sorted(glob.glob(os.path.join(here, "embreex.libs", "libembree4*.so*"))) + ["libembree4.so.4"]:
+            try:
+                lib = ctypes.CDLL(path)
+            except OSError:
+                continue
+            vp, u, sz = ctypes.c_void_p, ctypes.c_uint, ctypes.c_size_t
+            for name, res, args in (("rtcNewGeometry", vp, (vp, ctypes.c_int)),
+                                    ("rtcSetSharedGeometryBuffer", None, (vp, ctypes.c_int, u, ctypes.c_int, vp,
+                                                                          sz, sz, sz)),
+                                    ("rtcCommitGeometry", None, (vp,)), ("rtcAttachGeometry", u, (vp, vp)),
+                                    ("rtcReleaseGeometry", None, (vp,)), ("rtcGetSceneDevice", vp, (vp,)),
+                                    ("rtcReleaseDevice", None, (vp,)), ("rtcGetDeviceError", ctypes.c_int, (vp,))):
+                fn = getattr(lib, name)
+                fn.restype, fn.argtypes = res, list(args)
+            _EMBREE_LIB = lib
+            break
+    return _EMBREE_LIB or None
+
+
+def _handles(scene, device):
+    """(RTCScene, RTCDevice) pointers of an embreex EmbreeScene created on
+    ``device`` (an embreex EmbreeDevice), or None. They are cdef fields of
+    the Cython objects, read at their offsets after PyObject's header
+    (EmbreeScene: scene_i, is_committed, device; EmbreeDevice: device), and
+    trusted only when the scene's device field is this very device object,
+    it is not committed yet and Embree says the scene belongs to that
+    device."""
+    head = ctypes.sizeof(ctypes.c_ssize_t) + ctypes.sizeof(ctypes.c_void_p)   # (ob_refcnt, ob_type)
+    ptr = ctypes.sizeof(ctypes.c_void_p)
+    if (ctypes.c_void_p.from_address(id(scene) + head + 2 * ptr).value != id(device)
+            or ctypes.c_int.from_address(id(scene) + head + ptr).value != 0):
+        return None
+    scene_h = ctypes.c_void_p.from_address(id(scene) + head).value
+    device_h = ctypes.c_void_p.from_address(id(device) + head).value
+    lib = _embree_library()
+    if not scene_h or not device_h or lib is None:
+        return None
+    owner = lib.rtcGetSceneDevice(scene_h)    # (one more reference to the device: released)
+    if owner:
+        lib.rtcReleaseDevice(owner)
+    return (scene_h, device_h) if owner == device_h else None
+
+
+def _readable_vertices(tri_vertices: np.ndarray) -> np.ndarray:
+    """(T*3*3 [+4],) float32 of (T,3,3) float32 C-contiguous vertices that
+    Embree may read with 16-byte loads: Embree's float3 vertex buffers must
+    stay readable 4 bytes past their last vertex, which holds when the
+    array does not end on a page boundary (the last page is mapped);
+    otherwise a copy with 4 bytes more."""
+    flat = tri_vertices.reshape(-1)
+    if (flat.ctypes.data + flat.nbytes) % mmap.PAGESIZE:
+        return flat
+    padded = np.zeros(flat.size + 4, np.float32)
+    padded[:flat.size] = flat
+    return padded
+
+
+def _shared_mesh(scene, device, tri_vertices: np.ndarray):
+    """Attach the triangles (T,3,3) float32 C-contiguous to the embreex
+    scene (not yet committed) as one Embree triangle geometry over shared
+    buffers: the vertices read in place, corner indices (T,3) uint32
+    3t + j. Returns what Embree reads (kept for the scene's life: the
+    vertices' array and the indices), or None when the library or the
+    handles cannot be had (the caller builds embreex's TriangleMesh)."""
+    handles = _handles(scene, device) if tri_vertices.shape[0] else None
+    if handles is None:
+        return None
+    scene_h, device_h = handles
+    lib = _embree_library()
+    vertices = _readable_vertices(tri_vertices)
+    corners = np.arange(3 * tri_vertices.shape[0], dtype=np.uint32).reshape(-1, 3)   # (T,3) corner c of t: 3t + c
+    geom = lib.rtcNewGeometry(device_h, _RTC_GEOMETRY_TYPE_TRIANGLE)
+    if not geom:
+        return None
+    lib.rtcSetSharedGeometryBuffer(geom, _RTC_BUFFER_TYPE_VERTEX, 0, _RTC_FORMAT_FLOAT3, vertices.ctypes.data,
+                                   0, 12, 3 * tri_vertices.shape[0])
+    lib.rtcSetSharedGeometryBuffer(geom, _RTC_BUFFER_TYPE_INDEX, 0, _RTC_FORMAT_UINT3, corners.ctypes.data,
+                                   0, 12, tri_vertices.shape[0])
+    lib.rtcCommitGeometry(geom)
+    geom_id = lib.rtcAttachGeometry(scene_h, geom)
+    lib.rtcReleaseGeometry(geom)
+    error = lib.rtcGetDeviceError(device_h)
+    if error or geom_id != 0:
+        raise RuntimeError(f"Embree could not take the scene's {tri_vertices.shape[0]} triangles "
+                           f"(error {error}, geometry {geom_id})")
+    return vertices, corners
+
+
 @dataclasses.dataclass
 class Hits:
     """Closest hits of R camera rays.
@@ -58,9 +179,13 @@ class Tracer:
     """Embree scene over the triangles of a Scene (T,3,3 float32)."""
 
     def __init__(self, tri_vertices: np.ndarray, threads: int | None = None, robust: bool = True):
-        self._scene = rtcs.EmbreeScene(robust=robust)
+        device = rtc.EmbreeDevice()
+        self._scene = rtcs.EmbreeScene(device, robust=robust)
         self.tri_vertices = np.ascontiguousarray(tri_vertices, np.float32)  # (lightsets.subset_tracer)
-        self._mesh = TriangleMesh(self._scene, self.tri_vertices)
+        # (Embree reads these buffers for the scene's life; embreex's mesh: its copy)
+        self._mesh = _shared_mesh(self._scene, device, self.tri_vertices) if SHARED_VERTICES else None
+        if self._mesh is None:
+            self._mesh = TriangleMesh(self._scene, self.tri_vertices)
         self.threads = threads or default_threads()
         self._pool = ThreadPoolExecutor(self.threads) if self.threads > 1 else None
         self.rays_traced = 0
