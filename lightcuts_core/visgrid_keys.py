@@ -62,10 +62,12 @@ def mix(x: np.ndarray) -> np.ndarray:
     return x
 
 
-# Items (triangles) per run of triangle_hashes and cell_sums: their
-# per-item temporaries (words as uint64, corner indices) are a run's, not
-# the scene's (the night city's 2.46M triangles: ~200 MiB in one run).
-RUN_ITEMS = 1 << 18
+# Items (triangles) per run of triangle_hashes, cell_sums and surface_keys:
+# their per-item temporaries (words as uint64, hashes, corner indices,
+# ~140 B per item) are a run's, not the scene's (the night city's 2.46M
+# triangles: ~200 MiB in one run; surface_keys' traced peak 9.1 MiB with
+# runs of 2^16, 33.1 MiB with 2^18, in 10.8 and 13.9 s: docs/PERFORMANCE.md).
+RUN_ITEMS = 1 << 16
 
 
 def hash_rows(words: np.ndarray) -> np.ndarray:
@@ -83,31 +85,54 @@ def triangle_hashes(tri_vertices: np.ndarray, occluder: np.ndarray) -> np.ndarra
     patterns and whether it blocks the grid's rays (occluder (T,) bool,
     visgrid.grid_occluders)."""
     v = np.ascontiguousarray(tri_vertices, np.float32).reshape(-1, 9).view(np.uint32)
-    occluder = np.asarray(occluder)
     out = np.empty((v.shape[0], 2), np.uint64)
     for a in range(0, v.shape[0], RUN_ITEMS):   # (a loop per run: its words, 80 B per triangle, are temporaries)
-        b = a + RUN_ITEMS
-        out[a:b] = hash_rows(np.c_[v[a:b], occluder[a:b].astype(np.uint32)])
+        out[a:a + RUN_ITEMS] = _run_hashes(v, occluder, a)
     return out
+
+
+def _run_hashes(words: np.ndarray, occluder: np.ndarray, a: int) -> np.ndarray:
+    """(R, 2) uint64 triangle_hashes of the run of RUN_ITEMS triangles from
+    a: words (T, 9) uint32 the triangles' vertex bits, occluder (T,) bool."""
+    b = a + RUN_ITEMS
+    return hash_rows(np.c_[words[a:b], np.asarray(occluder[a:b]).astype(np.uint32)])
 
 
 def cell_sums(values: np.ndarray, i0: np.ndarray, i1: np.ndarray, res) -> np.ndarray:
     """(nz, ny, nx, 2) uint64: per grid cell, the sum of values (T, 2) of the
     items whose inclusive cell box [i0, i1] (T, 3) (x, y, z) holds it: a 3-D
     difference array (8 signed corners per item) then running sums."""
-    nx, ny, nz = (int(r) for r in res)
-    d = np.zeros(((nz + 1) * (ny + 1) * (nx + 1), 2), np.uint64)
+    d = _difference_array(res)
     for r in range(0, len(values), RUN_ITEMS):   # (a loop per run of items; sums mod 2^64: any order)
-        run = slice(r, r + RUN_ITEMS)
-        a, b = np.asarray(i0[run], np.int64), np.asarray(i1[run], np.int64) + 1
-        pos = values[run].astype(np.uint64)
-        neg = (np.uint64(0) - pos)                      # (two's complement: -h mod 2^64)
-        for cx in (0, 1):
-            for cy in (0, 1):
-                for cz in (0, 1):                       # (the 8 corners of each box)
-                    x, y, z = (b if cx else a)[:, 0], (b if cy else a)[:, 1], (b if cz else a)[:, 2]
-                    flat = (z * (ny + 1) + y) * (nx + 1) + x
-                    np.add.at(d, flat, neg if (cx + cy + cz) % 2 else pos)
+        _add_boxes(d, values[r:r + RUN_ITEMS], i0[r:r + RUN_ITEMS], i1[r:r + RUN_ITEMS], res)
+    return _running_sums(d, res)
+
+
+def _difference_array(res) -> np.ndarray:
+    """((nz+1)(ny+1)(nx+1), 2) uint64 zeros: cell_sums' difference array."""
+    nx, ny, nz = (int(r) for r in res)
+    return np.zeros(((nz + 1) * (ny + 1) * (nx + 1), 2), np.uint64)
+
+
+def _add_boxes(d: np.ndarray, values: np.ndarray, i0: np.ndarray, i1: np.ndarray, res) -> None:
+    """Add values (R, 2) over the inclusive cell boxes [i0, i1] (R, 3) to the
+    difference array d (_difference_array), in place: +h or -h at each
+    box's 8 corners."""
+    nx, ny, nz = (int(r) for r in res)
+    a, b = np.asarray(i0, np.int64), np.asarray(i1, np.int64) + 1
+    pos = np.asarray(values).astype(np.uint64)
+    neg = (np.uint64(0) - pos)                      # (two's complement: -h mod 2^64)
+    for cx in (0, 1):
+        for cy in (0, 1):
+            for cz in (0, 1):                       # (the 8 corners of each box)
+                x, y, z = (b if cx else a)[:, 0], (b if cy else a)[:, 1], (b if cz else a)[:, 2]
+                flat = (z * (ny + 1) + y) * (nx + 1) + x
+                np.add.at(d, flat, neg if (cx + cy + cz) % 2 else pos)
+
+
+def _running_sums(d: np.ndarray, res) -> np.ndarray:
+    """(nz, ny, nx, 2) uint64 per-cell sums of a difference array d."""
+    nx, ny, nz = (int(r) for r in res)
     d = d.reshape(nz + 1, ny + 1, nx + 1, 2)
     return d.cumsum(0, dtype=np.uint64).cumsum(1, dtype=np.uint64).cumsum(2, dtype=np.uint64)[:nz, :ny, :nx]
 
@@ -140,8 +165,16 @@ def box_sums(prefix: np.ndarray, i0: np.ndarray, i1: np.ndarray) -> np.ndarray:
 
 def surface_keys(tri_vertices, occluder, tri_ranges, res) -> np.ndarray:
     """(nz, ny, nx, 2) uint64 G per grid cell: the sum of triangle_hashes
-    over the triangles whose cell box tri_ranges (i0, i1) holds it."""
-    return cell_sums(triangle_hashes(tri_vertices, occluder), tri_ranges[0], tri_ranges[1], res)
+    over the triangles whose cell box tri_ranges (i0, i1) holds it; the
+    hashes of a run of RUN_ITEMS triangles at a time, added to the cells
+    and dropped (no (T, 2) array of every triangle's: 16 B per triangle,
+    37.6 MiB at the night city's 2.46M)."""
+    v = np.ascontiguousarray(tri_vertices, np.float32).reshape(-1, 9).view(np.uint32)
+    i0, i1 = tri_ranges
+    d = _difference_array(res)
+    for a in range(0, v.shape[0], RUN_ITEMS):   # (a loop per run of triangles; sums mod 2^64: any order)
+        _add_boxes(d, _run_hashes(v, occluder, a), i0[a:a + RUN_ITEMS], i1[a:a + RUN_ITEMS], res)
+    return _running_sums(d, res)
 
 
 @dataclasses.dataclass

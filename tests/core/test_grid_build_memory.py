@@ -74,3 +74,24 @@ def test_ranges_keep_12_bytes_per_triangle(monkeypatch):
         tracemalloc.stop()
     assert i0.nbytes + i1.nbytes == 12 * 200_000
     assert p.bytes < 3.5e6, p.bytes
+
+
+def test_surface_keys_hold_no_hash_per_triangle(monkeypatch):
+    """surface_keys adds each run's triangle hashes to the cells and drops
+    them: its peak is a run's temporaries and the cells', not 16 B per
+    triangle (the (T, 2) hashes of every triangle at once: 3.2 MB here);
+    the keys are those of the hashes of every triangle summed at once."""
+    monkeypatch.setattr(visgrid_keys, "RUN_ITEMS", 4096)
+    tris = _triangles(200_000, seed=5)
+    lo, cs, res = np.zeros(3), np.array([0.5, 0.25, 1.0]), np.array([20, 40, 10])
+    occluder = np.arange(200_000) % 5 > 0
+    ranges = visgrid._tri_cell_ranges(tris, lo, cs, res)
+    tracemalloc.start()
+    try:
+        with traced_peak() as p:
+            keys = visgrid_keys.surface_keys(tris, occluder, ranges, res)
+    finally:
+        tracemalloc.stop()
+    whole = visgrid_keys.cell_sums(visgrid_keys.triangle_hashes(tris, occluder), ranges[0], ranges[1], res)
+    assert keys.any() and np.array_equal(keys, whole)
+    assert p.bytes < 2.0e6, p.bytes
