@@ -4,7 +4,8 @@ The scenes of specular_scenes.py (glass sphere, glass pane, mirror, a
 roughness-0.05 metal reflecting an area light, an alpha card, a leaf cut out
 of an image texture's alpha, an emissive
 screen seen directly and in a mirror, a roughness-0.3 cube under a sky and a
-5 degree sun, a roughness-0.3 glass pane and sphere: lightcuts_core/dielectric.py) rendered by the Lightcuts engine (pixel-centre sampling, spp 1,
+5 degree sun, a roughness-0.3 glass pane and sphere and Refraction BSDF pane:
+lightcuts_core/dielectric.py) rendered by the Lightcuts engine (pixel-centre sampling, spp 1,
 the scene's Light Paths limits) against tests/data/cycles_spec_<kind>.exr
 (tests/data/make_specular_refs.py). Over the pixels whose reference
 luminance exceeds 1% of the mean:
@@ -65,8 +66,11 @@ ERROR = {"glossy_sky": 0.01, "glossy_env": 0.01}
 # Fresnel (Cycles' refraction-only closure) is 2.7% brighter than with (1-F)^2
 # tinted_glass_pane (a Principled glass of Specular Tint (1, 0.3, 0)): its
 # refraction k (1 - F_d) and reflection (1 - k) + k F_d per channel as Cycles
-MAX_BIAS = {"refraction_pane": 0.005, "tinted_glass_pane": 0.003}
-GLOSSY_SAMPLES = {"glossy_floor": 32, "rough_glass_pane": 32, "rough_glass_sphere": 32, "rough_glass_backlit": 32}
+MAX_BIAS = {"refraction_pane": 0.005, "tinted_glass_pane": 0.003, "rough_refraction_pane": 0.005}
+# rough_refraction_pane: the pane's light is all sampled refraction (no
+# reflection lobe lit by Lightcuts beside it): 3.14% at 32, 2.45% at 64
+GLOSSY_SAMPLES = {"glossy_floor": 32, "rough_glass_pane": 32, "rough_glass_sphere": 32, "rough_glass_backlit": 32,
+                  "rough_refraction_pane": 64}
 
 
 def _reference(kind):
