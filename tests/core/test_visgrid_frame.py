@@ -470,3 +470,65 @@ def test_a_preview_at_a_lower_resolution_leaves_the_final_render_no_worse(tmp_pa
     np.testing.assert_array_equal(warm.cut_size, cold.cut_size)
     assert warm.stats.shadow_rays == cold.stats.shadow_rays
     np.testing.assert_array_equal(warm.radiance, cold.radiance)
+
+
+def test_the_probe_aims_at_the_soft_falloff_disk_as_the_grid_does():
+    """A Soft Falloff sphere sunk into the floor (test_sphere_lights): the
+    render's and the grid's rays to its lights end on Cycles' disk through
+    the centre facing the ray's origin (sphere_lights.grid_ray_ends); the
+    probe's rays are the grid's: traced (recorded at the tracer) with the
+    directions and lengths grid_ray_ends gives for the same origins and
+    lights, and many of them end in the disk's plane (before: on the
+    sphere's points)."""
+    from lightcuts_core import visgrid, visgrid_frame
+    from lightcuts_core.shading import ShadingPoints
+    from lightcuts_core.shadow import shadow_offset
+    from lightcuts_core.sphere_lights import grid_ray_ends
+    from test_sphere_lights import _floor_sphere_scene
+    scene = _floor_sphere_scene()
+    forest = LightForest.build(scene)
+    tracer = Tracer(scene.tri_vertices)
+    c, r = scene.sphere_center[0].astype(np.float64), float(scene.sphere_radius[0])
+    rng = np.random.default_rng(0)
+    pos = np.float32(np.c_[rng.uniform(-0.5, 2.0, 400), rng.uniform(-1.0, 1.5, 400), np.zeros(400)])
+    pos = pos[np.linalg.norm(pos - c.astype(np.float32), axis=1) > r + 0.05]
+    p = len(pos)
+    n = np.tile(np.float32([0, 0, 1]), (p, 1))
+    points = ShadingPoints(pos, n, n.copy(), n.copy(), np.full((p, 3), 0.5, np.float32),
+                           np.zeros((p, 3), np.float32), np.zeros(p, np.float32))
+    rays = []
+
+    class Recording:
+        def occluded(self, origin, direction, tfar):
+            rays.append((origin.copy(), direction.copy(), tfar.copy()))
+            return tracer.occluded(origin, direction, tfar)
+
+    orig = visgrid.occluder_tracer
+    visgrid.occluder_tracer = lambda scene, t: Recording()
+    try:
+        visgrid_frame._probe(scene, forest, tracer, points, np.arange(p), np.random.default_rng(1))
+    finally:
+        visgrid.occluder_tracer = orig
+    (o, w, tfar), = rays
+    # the probe's draws again (the same rng): the light of each traced ray
+    layout, target, is_dir = visgrid._forest_lights(scene, forest)
+    pt = np.repeat(np.arange(p), visgrid_frame.PROBE_RAYS_PER_POINT)
+    light = np.random.default_rng(1).integers(0, target.shape[0], pt.size)
+    front = np.einsum("ij,ij->i", n[pt], target[light] - pos[pt]) > 0
+    light = light[front]
+    ends = visgrid.RayEnds.of(scene, forest, layout, tracer)
+    y = target[light]
+    eps = np.float32(shadow_offset(scene))
+    d = is_dir[light]
+    want_w = np.where(d[:, None], y, y - o)               # (as visgrid._clear_rays forms them)
+    want_t = np.sqrt(np.einsum("ij,ij->i", want_w, want_w))
+    want_w = want_w / np.maximum(want_t, np.float32(1e-30))[:, None]
+    want_t = np.where(d, np.float32(1e30), want_t - eps)
+    grid_ray_ends(o, n[pt][front], ends.light[light], scene, want_w, want_t, eps, tracer)
+    np.testing.assert_allclose(w, want_w, atol=1e-5)
+    np.testing.assert_allclose(tfar, want_t, rtol=1e-5, atol=1e-6)
+    end = o.astype(np.float64) + w * (tfar.astype(np.float64) + eps)[:, None]
+    axis = o - c
+    axis /= np.linalg.norm(axis, axis=1)[:, None]
+    on_disk = (np.abs(np.einsum("ij,ij->i", end - c, axis)) < 1e-4) & (np.linalg.norm(end - c, axis=1) < r)
+    assert on_disk.sum() > 100, int(on_disk.sum())
