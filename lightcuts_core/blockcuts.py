@@ -355,6 +355,30 @@ def _row_sum(a):
     return out
 
 
+def _soft_inside_groups(ub, rows, soft_rows) -> None:
+    """ub (R,3) = max(ub, the bound of the disk's pairs) for the (block,
+    node) pairs whose block's box of points comes within r_max of the box
+    of the node's Soft Falloff centres (soft_rows (R,7),
+    sphere_lights.node_soft_balls): a point inside a sphere has M*G <=
+    M_ub / (4 d^2), d >= the boxes' distance (bounds.soft_inside_bound),
+    M_ub the block's material bound over every direction."""
+    lo, hi, r = soft_rows[:, 0:3], soft_rows[:, 3:6], soft_rows[:, 6]
+    gap = np.maximum(np.maximum(lo - rows[:, _G_PMAX], rows[:, _G_PMIN] - hi), 0)   # box to box
+    d2 = np.einsum("ij,ij->i", gap, gap)
+    sel = np.flatnonzero(d2 < r * r)
+    if not sel.size:
+        return
+    f = sel.size
+    mat = group_upper_bound_mg("directional", np.take(rows, sel, axis=0), np.full((f, 3), -1, np.float32),
+                               np.full((f, 3), 1, np.float32))
+    d2 = np.take(d2, sel)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        g = np.where(d2 > 0, np.float32(0.25) / d2, np.float32(np.inf)) * BOUND_INFLATE   # 1 / (4 d^2)
+        b = mat * g[:, None]
+    b[mat == 0] = 0
+    ub[sel] = np.maximum(ub[sel], b)
+
+
 def group_upper_bound_mg(kind, rows, bbox_min, bbox_max, node_cone=None, min_d2=None, widen=0.0):
     """Upper bound (R,3) of M*G over every light of a node and every point of
     a block, for R (block, node box) pairs: rows (R, _G_COLS) the blocks'
@@ -460,9 +484,12 @@ def _group_errors(forest: LightForest, groups: _Groups, g, nodes, timer, visibil
             if forest.has_indirect and k == 1:
                 min_d2 = np.where(forest.group[nd] == 1, np.float32(forest.vpl_min_d2), np.float32(0))
             node_cone = np.take(node_table.cone, nd, axis=0) if kind == "oriented" else None
-            ub = group_upper_bound_mg(kind, np.take(groups.table, g[sel], axis=0), forest.bbox_min[nd],
+            grows = np.take(groups.table, g[sel], axis=0)
+            ub = group_upper_bound_mg(kind, grows, forest.bbox_min[nd],
                                       forest.bbox_max[nd], node_cone, min_d2,
                                       forest.directional_widen if kind == "directional" else 0.0)
+            if kind == "oriented" and forest.soft_ball is not None:
+                _soft_inside_groups(ub, grows, np.take(forest.soft_ball, nd, axis=0))
             with np.errstate(invalid="ignore"):
                 e = luminance(ub * forest.intensity[nd])
             err[sel] = np.where(np.isnan(e), np.inf, e)

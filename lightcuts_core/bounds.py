@@ -568,7 +568,8 @@ def _upper_bound_chunk(kind, points, sel, bbox_min, bbox_max, cone, any_glossy, 
 
 
 def upper_bound_mg(kind: str, points: ShadingPoints, point_idx, bbox_min, bbox_max,
-                   cone_axis=None, cone_cos=None, min_d2: float = 0.0, widen: float = 0.0) -> np.ndarray:
+                   cone_axis=None, cone_cos=None, min_d2: float = 0.0, widen: float = 0.0,
+                   soft_ball=None) -> np.ndarray:
     """Upper bound of M*G over all lights of a node, for R pairs.
 
     kind: "omni", "oriented" or "directional".
@@ -578,6 +579,8 @@ def upper_bound_mg(kind: str, points: ShadingPoints, point_idx, bbox_min, bbox_m
     cone_axis (R,3), cone_cos (R,): the node's cone of light normals
         (oriented only; None = whole sphere).
     min_d2: clamped VPLs (Scene.vpl_clamp^2): G uses max(d^2, min_d2).
+    soft_ball (R,7) or None: the nodes' rows of sphere_lights.node_soft_balls
+        (oriented: the bound is the max with soft_inside_bound's).
 
     Returns (R,3) float32 >= mg of every light of the node (per channel),
     inf where x lies inside or on the node's box (omni, oriented; 0 in a
@@ -606,7 +609,44 @@ def upper_bound_mg(kind: str, points: ShadingPoints, point_idx, bbox_min, bbox_m
             cone = (_frame_cols(frame[a:b]), cos_b[a:b], sin_b[a:b])
         out[a:b] = _upper_bound_chunk(kind, points, sel, bbox_min[a:b], bbox_max[a:b], cone,
                                       any_glossy, min_d2, widen)
+    if kind == "oriented" and soft_ball is not None and n_pairs:
+        rows, ub = soft_inside_bound(points, point_idx, np.asarray(soft_ball, np.float32))
+        if rows is not None:
+            out[rows] = np.maximum(out[rows], ub)
     return out
+
+
+_ALL_LO = np.full((1, 3), -1, np.float32)    # the box [-1, 1]^3 of every unit direction
+_ALL_HI = np.full((1, 3), 1, np.float32)
+
+
+def soft_inside_bound(points: ShadingPoints, point_idx, soft_rows) -> tuple:
+    """Points inside a Soft Falloff sphere (sphere_lights.inside_disk): a
+    pair's M*G there is f(wi) max(0, n.wi) cos_d / (4 t^2) with t >= d =
+    |x - c|, so <= M_ub / (4 d^2) (M_ub the material bound over every
+    direction: wi is a disk point's). For R pairs, soft_rows (R, 7) their
+    nodes' rows of sphere_lights.node_soft_balls (the box of the spheres'
+    centres and the largest radius r): the pairs with x within r of the
+    box (possibly inside a sphere; d >= d_box, x's distance to the box)
+    and their bound (F,3) M_ub / (4 d_box^2) (inf at d_box = 0 where M_ub
+    > 0). Returns (rows (F,), bound (F,3)) or (None, None)."""
+    pos = points.position if point_idx is None else _pick(points.position, point_idx)
+    lo, hi, r = soft_rows[:, 0:3], soft_rows[:, 3:6], soft_rows[:, 6]
+    gap = np.maximum(np.maximum(lo - pos, pos - hi), 0)            # (R,3) x to the centres' box
+    d2 = np.einsum("ij,ij->i", gap, gap)
+    rows = np.flatnonzero(d2 < r * r)
+    if not rows.size:
+        return None, None
+    pt = rows if point_idx is None else np.take(point_idx, rows)
+    f = rows.size
+    mat = upper_bound_mg("directional", points, pt, np.broadcast_to(_ALL_LO, (f, 3)),
+                         np.broadcast_to(_ALL_HI, (f, 3)))
+    d2 = np.take(d2, rows)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        g = np.where(d2 > 0, np.float32(0.25) / d2, np.float32(np.inf)) * BOUND_INFLATE   # 1 / (4 d^2)
+        out = mat * g[:, None]
+    out[mat == 0] = 0
+    return rows, out
 
 
 class NodeTable:
@@ -616,9 +656,11 @@ class NodeTable:
     base (K,9) float32: bbox_min (3), bbox_max (3), intensity * LUMINANCE / pi
     (3). cone (K,11) float32 or None: the frame rows t, b, axis (9) of the
     normal cone and the widened cone's cos_b, sin_b (see emitter_cos_ub).
+    soft_ball (K,7) float32 or None: sphere_lights.node_soft_balls (the
+    oriented nodes' bound adds soft_inside_bound's).
     """
 
-    def __init__(self, bbox_min, bbox_max, intensity, cone_axis=None, cone_cos=None):
+    def __init__(self, bbox_min, bbox_max, intensity, cone_axis=None, cone_cos=None, soft_ball=None):
         bbox_min = np.asarray(bbox_min, np.float32)
         k = bbox_min.shape[0]
         base = np.empty((k, 9), np.float32)
@@ -626,6 +668,7 @@ class NodeTable:
         base[:, 3:6] = bbox_max
         base[:, 6:9] = np.asarray(intensity, np.float32) * (LUMINANCE * INV_PI)
         self.base = base
+        self.soft_ball = None if soft_ball is None else np.asarray(soft_ball, np.float32)
         self.cone = None
         if cone_axis is not None:
             frame, cos_b, sin_b = _cone_frames(np.asarray(cone_axis, np.float32), cone_cos)
@@ -693,6 +736,14 @@ def _error_chunk(kind, points, pt, table, nodes, any_glossy, out, min_d2=0.0, wi
         np.multiply(cg, mat, out=out)
     if ii is not None:
         out[ii] = np.where(pos, np.float32(np.inf), np.float32(0))
+    if kind == "oriented" and table.soft_ball is not None:
+        # points possibly inside a Soft Falloff sphere of the node: the disk's pairs
+        rows, ub = soft_inside_bound(points, pt, np.take(table.soft_ball, nodes, axis=0))
+        if rows is not None:
+            il = np.take(node[:, 6:9], rows, axis=0)            # intensity LUMINANCE / pi
+            with np.errstate(invalid="ignore"):
+                e = np.einsum("ij,ij->i", ub, il) * np.float32(np.pi)
+            out[rows] = np.maximum(np.take(out, rows), np.where(np.isnan(e), np.float32(np.inf), e))
     nan = np.isnan(out)
     if nan.any():
         out[nan] = np.inf

@@ -82,6 +82,11 @@ class LightForest:
     # (lightsets: no shadows, shadow linking, objects casting none): the
     # visibility grid never culls them; None: none
     node_uncullable: np.ndarray | None = None
+    # (K, 7) float32 the box of the centres of each node's Soft Falloff
+    # spheres and their largest radius (sphere_lights.node_soft_balls), None:
+    # no Soft Falloff: points inside a sphere get the disk's light, bounded
+    # apart (bounds.soft_inside_bound)
+    soft_ball: np.ndarray | None = None
     # Tables derived from the node arrays, each built on first use (the
     # arrays are never changed after build): see refine_tables,
     # bound_tables, intensity64.
@@ -155,10 +160,14 @@ class LightForest:
                 cat["node_partial"] = rules.lobes[cat["node_set"]] != 0
             if not rules.plain_shadows:
                 cat["node_uncullable"] = rules.shadow_class[cat["node_set"]] != 0
-        return cls(roots=np.asarray(roots, np.int32), n_lights=scene.n_lights,
-                   build_seconds=time.perf_counter() - t0, omni_tree=omni_tree,
-                   vpl_min_d2=vpl_min_d2, directional_widen=widen,
-                   n_light_groups=rules.n_groups if rules is not None else 0, **cat)
+        forest = cls(roots=np.asarray(roots, np.int32), n_lights=scene.n_lights,
+                     build_seconds=time.perf_counter() - t0, omni_tree=omni_tree,
+                     vpl_min_d2=vpl_min_d2, directional_widen=widen,
+                     n_light_groups=rules.n_groups if rules is not None else 0, **cat)
+        from .sphere_lights import node_soft_balls
+        forest.soft_ball = node_soft_balls(forest, scene)
+        forest.build_seconds = time.perf_counter() - t0
+        return forest
 
     def receive_mask(self, points, pt, nodes) -> np.ndarray | None:
         """(E,) bool: point pt (E,) receives the set of node nodes (E,)
@@ -273,6 +282,8 @@ class LightForest:
             cone_axis=np.ascontiguousarray(cone_axis), cone_cos=np.ascontiguousarray(cone_cos),
             omni_tree=omni_tree, directional_widen=widen,
             vpl_min_d2=float(scene.vpl_clamp) ** 2 if scene.n_vpl else 0.0)
+        from .sphere_lights import node_soft_balls
+        out.soft_ball = node_soft_balls(out, scene)        # (the spheres moved with their lights)
         # (the tables of the clusters and intensities hold as they are)
         out._refine_tables, out._intensity64 = self._refine_tables, self._intensity64
         out.build_seconds = time.perf_counter() - t0
@@ -296,7 +307,7 @@ class LightForest:
         leaves, CODE_VPL for the VPL tree's internal nodes."""
         if self._bound_tables is None:
             table = _bounds.NodeTable(self.bbox_min, self.bbox_max, self.intensity, self.cone_axis,
-                                      self.cone_cos)
+                                      self.cone_cos, soft_ball=self.soft_ball)
             code = np.where(self.leaf, CODE_LEAF, self.kind).astype(np.intp)
             if self.group is not None:
                 code[(self.group == 1) & ~self.leaf] = CODE_VPL

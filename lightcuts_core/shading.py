@@ -38,7 +38,7 @@ import dataclasses
 
 import numpy as np
 
-from .sphere_lights import apply_factors as apply_sphere_factors, soft_falloff_rays
+from .sphere_lights import apply_factors as apply_sphere_factors, inside_disk, soft_falloff_rays
 
 # Rec. 709 luminance weights, Y = 0.2126 R + 0.7152 G + 0.0722 B (the one
 # home of these numbers: docs/ARCHITECTURE.md, "Conventions"), in float64
@@ -880,12 +880,14 @@ def _spot_g(g, wx, wy, wz, cos_half, fl, light_idx):
     g[s] *= spot_factor(cos_axis, np.take(cos_half, s), blend)
 
 
-def _emitter_g(g, wx, wy, wz, lrows, fl, light_idx, t, dist, geo, cos_i):
+def _emitter_g(g, wx, wy, wz, lrows, fl, light_idx, t, dist, geo, cos_i, inside=None):
     """g (r,) *= the emitter cosine max(0, dot(n_l, -wi)) of oriented lights
     (normals in lrows[:, 3:6]), the VPLs' 1/d^2 first clamped to 1/d_min^2,
     and the sphere lights' Soft Falloff and cone (sphere_lights.py; geo
     (r, 8) the points' rows, shading normal in 3:6, cos_i (r,) the signed
-    receiver cosine: Soft Falloff on the horizon).
+    receiver cosine: Soft Falloff on the horizon; inside (rows, cos_d) or
+    None: the pairs inside_disk made the disk's, whose emitter cosine is
+    the disk's cos_d).
     Returns the rows that are VPLs as a bool mask (None: no VPL)."""
     # emitter cosine max(0, -dot(n_l, wi))
     cos_l = lrows[:, 3] * wx
@@ -895,6 +897,8 @@ def _emitter_g(g, wx, wy, wz, lrows, fl, light_idx, t, dist, geo, cos_i):
     cos_l += t
     np.negative(cos_l, out=cos_l)
     np.maximum(cos_l, 0, out=cos_l)
+    if inside is not None:
+        cos_l[inside[0]] = inside[1]                # the disk's cosine d / t (sphere_lights.inside_disk)
     vpl = None
     if fl.vpl_start is not None:
         vpl = light_idx >= fl.vpl_start
@@ -905,7 +909,7 @@ def _emitter_g(g, wx, wy, wz, lrows, fl, light_idx, t, dist, geo, cos_i):
             np.minimum(g, fl.clamp, out=g, where=vpl)
     g *= cos_l
     apply_sphere_factors(g, wx, wy, wz, dist, cos_l, fl.lights, light_idx, normal=geo[:, 3:6],
-                         light_normal=lrows[:, 3:6], cos_i=cos_i)
+                         light_normal=lrows[:, 3:6], cos_i=cos_i, inside=None if inside is None else inside[0])
     return vpl
 
 
@@ -940,6 +944,9 @@ def _eval_mg_block(points, point_idx, fl, light_idx, mg, wi, dist):
     wy *= inv_d
     wz *= inv_d
     g = np.multiply(inv_d, inv_d, out=inv_d)
+    # points inside a Soft Falloff sphere: the pair stands for a point of Cycles' disk (sphere_lights.inside_disk)
+    inside = None if fl.kind == "omni" else inside_disk(wx, wy, wz, dist, g, geo, lrows, lrows[:, 3:6],
+                                                        fl.lights, light_idx)
     # receiver cosine dot(n_s, wi) (clamped to max(0, .) below)
     cos_i = geo[:, 3] * wx
     np.multiply(geo[:, 4], wy, out=t)
@@ -951,7 +958,7 @@ def _eval_mg_block(points, point_idx, fl, light_idx, mg, wi, dist):
         if fl.any_spot:
             _spot_g(g, wx, wy, wz, np.ascontiguousarray(lrows[:, 3]), fl, light_idx)
     else:
-        diffuse_only = _emitter_g(g, wx, wy, wz, lrows, fl, light_idx, t, dist, geo, cos_i)
+        diffuse_only = _emitter_g(g, wx, wy, wz, lrows, fl, light_idx, t, dist, geo, cos_i, inside)
     np.maximum(cos_i, 0, out=cos_i)                 # max(0, dot(n_s, wi))
     # M * G in eval_mg's order of operations (the bounds' float32 margins
     # are proved for it): (rho_d / pi [+ lobe]) * cos_i * G
@@ -1141,6 +1148,15 @@ def _eval_mg_general(kind: str, points: ShadingPoints, point_idx, lights, light_
     inv_d = np.divide(1, dist, out=np.zeros_like(dist), where=dist > 0)
     scale_rows(wi, inv_d)
     g = inv_d * inv_d
+    inside = None
+    if kind == "oriented":
+        # points inside a Soft Falloff sphere: the disk's points (sphere_lights.inside_disk)
+        wx, wy, wz = (np.ascontiguousarray(wi[:, k]) for k in range(3))
+        inside = inside_disk(wx, wy, wz, dist, g, take(points.position, point_idx),
+                             take(_light_array(lights, "oriented_position"), light_idx),
+                             take(_light_array(lights, "oriented_normal"), light_idx), lights, light_idx)
+        if inside is not None:
+            wi = np.stack([wx, wy, wz], axis=1)
     if kind == "omni":
         all_cos_half = _light_array(lights, "omni_spot_cos_half")
         # (no spot light at all: skip the per-pair gather)
@@ -1160,6 +1176,8 @@ def _eval_mg_general(kind: str, points: ShadingPoints, point_idx, lights, light_
         cos_l = _dot(n_l, wi)
         np.negative(cos_l, out=cos_l)
         np.maximum(cos_l, 0, out=cos_l)
+        if inside is not None:
+            cos_l[inside[0]] = inside[1]            # the disk's cosine d / t
         v = vpl_rows(lights, light_idx)
         clamp = vpl_clamp(lights)
         if v is not None and clamp is not None:
@@ -1170,7 +1188,8 @@ def _eval_mg_general(kind: str, points: ShadingPoints, point_idx, lights, light_
         g *= cos_l
         # point / spot lights of radius > 0: Soft Falloff and the cone (sphere_lights.py)
         apply_sphere_factors(g, wi[:, 0], wi[:, 1], wi[:, 2], dist, cos_l, lights, light_idx,
-                             normal=take(points.normal, point_idx), light_normal=n_l)
+                             normal=take(points.normal, point_idx), light_normal=n_l,
+                             inside=None if inside is None else inside[0])
         mg = material_term(points, point_idx, wi)
         if v is not None and points.glossy.any():
             # VPLs light the diffuse lobe only: a glossy lobe (up to n = 10^4)

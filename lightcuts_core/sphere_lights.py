@@ -33,9 +33,19 @@ multiply the M*G of each such oriented light y for a shaded point x
   dot(x - y, axis) / |x - y|; with Soft Falloff the sample is the disk
   point y' that y maps to (_disk_cos_axis), not y.
 
-Both are <= 1, so the light tree's upper bounds (bounds.py) still bound the
-shaded value; the lower bounds (lowerbounds.py) do not: nodes holding such
-lights get none (node_has_factor).
+- points inside the sphere, or within DISK_MAP r of its centre (Soft
+  Falloff): every light over the sphere faces away from them (or but a
+  few face them), yet Cycles' disk lights them as any other point; there
+  each pair stands for a point of the disk instead (inside_disk: the
+  sphere's equal-area lights mapped to the disk by Lambert's azimuthal
+  equal-area projection, each with a quarter of its area), its wi, distance,
+  emitter cosine and shadow ray the disk point's.
+
+Both factors are <= 1, so the light tree's upper bounds (bounds.py) still
+bound the shaded value; the disk's pairs near a sphere are bounded apart
+(node_soft_balls, bounds.soft_inside_bound: M_ub / (4 d^2)); the lower
+bounds (lowerbounds.py) do not hold: nodes holding such lights get none
+(node_has_factor).
 """
 
 from __future__ import annotations
@@ -189,7 +199,7 @@ def _clipped_cone(cos_a, sin_a, cot_a, x, sin2):
 
 
 def apply_factors(g, wx, wy, wz, dist, cos_l, lights, light_idx, normal=None, light_normal=None,
-                  cos_i=None) -> None:
+                  cos_i=None, inside=None) -> None:
     """g (R,) float32 *= soft * spot (module docstring) for the pairs whose
     oriented light light_idx (R,) belongs to a sphere with a factor; wx, wy,
     wz (R,) the unit direction x -> y, dist (R,) |y - x|, cos_l (R,) the
@@ -198,8 +208,10 @@ def apply_factors(g, wx, wy, wz, dist, cos_l, lights, light_idx, normal=None, li
     light_normal (R, >=3) the lights' n_y (None: from the lights' arrays),
     cos_i (R,) the signed dot(n_x, wi) if already computed: where the
     sphere straddles x's horizon Soft Falloff is horizon_factor (normal
-    None: d^2 / (d^2 + r^2) everywhere). Every pair of the block at once
-    (rows without a factor give exactly 1)."""
+    None: d^2 / (d^2 + r^2) everywhere). inside (I,) or None: the rows
+    whose x lies inside their Soft Falloff sphere, already the disk's
+    (inside_disk): no soft factor, their spot cone from wi itself. Every
+    pair of the block at once (rows without a factor give exactly 1)."""
     ft = factor_table(lights)
     if ft is None or not light_idx.size:
         return
@@ -222,6 +234,8 @@ def apply_factors(g, wx, wy, wz, dist, cos_l, lights, light_idx, normal=None, li
         np.divide(dc2, r2, out=dc2)
         if horizon is not None:
             dc2[horizon[0]] = horizon[1]
+        if inside is not None:
+            dc2[inside] = 1                                 # (already the disk's light: inside_disk)
         g *= dc2
     if ft.spot is not None:
         rows = np.take(ft.spot, idx, axis=0).T.copy()     # (8, R): contiguous columns
@@ -231,7 +245,7 @@ def apply_factors(g, wx, wy, wz, dist, cos_l, lights, light_idx, normal=None, li
         c += wz * rows[4]
         np.negative(c, out=c)
         if ft.soft_r is not None:
-            _disk_cos_axis(c, g, wx, wy, wz, dist, rows, ft, idx, lights, light_idx, light_normal)
+            _disk_cos_axis(c, g, wx, wy, wz, dist, rows, ft, idx, lights, light_idx, light_normal, inside)
         # spot = smoothstep((cos_axis - cos_half) / ((1 - cos_half) blend)) (Cycles' spot_light_attenuation)
         c -= rows[0]
         c *= rows[1]
@@ -243,7 +257,7 @@ def apply_factors(g, wx, wy, wz, dist, cos_l, lights, light_idx, normal=None, li
         g *= spot
 
 
-def _disk_cos_axis(c, g, wx, wy, wz, dist, rows, ft, idx, lights, light_idx, light_normal) -> None:
+def _disk_cos_axis(c, g, wx, wy, wz, dist, rows, ft, idx, lights, light_idx, light_normal, inside=None) -> None:
     """A spot with Soft Falloff: Cycles attenuates each sample of the disk
     by the direction from that sample to x (spot.h), so for the pairs
     (g > 0) of lights with both, c (R,) cos_axis is set in place to
@@ -251,7 +265,10 @@ def _disk_cos_axis(c, g, wx, wy, wz, dist, rows, ft, idx, lights, light_idx, lig
     shadow rays' map, soft_falloff_rays: the same azimuth about the axis
     x -> c, sin(theta') = sin(theta) d / sqrt(d^2 + r^2)); from the pair's
     own w = (y - x) / |y - x|, dist and n_y: c - x = dist w - r n_y."""
-    sel = np.flatnonzero((np.take(ft.soft_r, idx) > 0) & (rows[0] >= -1) & (g > 0))
+    want = (np.take(ft.soft_r, idx) > 0) & (rows[0] >= -1) & (g > 0)
+    if inside is not None:
+        want[inside] = False                # (wi already goes to the disk point: inside_disk)
+    sel = np.flatnonzero(want)
     if not sel.size:
         return
     r = np.take(ft.soft_r, np.take(idx, sel)).astype(np.float64)[:, None]
@@ -310,6 +327,96 @@ def _horizon_rows(g, wx, wy, wz, dist, r, dc2, r2, lights, light_idx, normal, li
         if not rows.size:
             return None
     return rows, horizon_factor(h, d2, rr * rr).astype(np.float32)
+
+
+DISK_MAP = np.float32(1.1)   # |x - c| < DISK_MAP r: the sphere's lights stand for the disk's points (inside_disk)
+
+
+def _inside(x, y, ny, r) -> np.ndarray:
+    """(N,) bool: x (N,3) lies inside, or within DISK_MAP r of the centre
+    of, the sphere of radius r (N,) whose light sits at y (N,3) with
+    outward normal ny (N,3): |x - c| < DISK_MAP r, c = y - r n_y (float32,
+    the same operations wherever it is asked: eval_mg's inside_disk,
+    soft_falloff_rays, grid_ray_ends). Just outside the sphere (d < 1.05 r)
+    the few lights of the visible cap straddle x's horizon: as the
+    sphere's lights times horizon_factor they were up to 85% off Cycles'
+    disk (tests/addon/test_sphere_light.py)."""
+    r = np.asarray(r, np.float32)
+    a = np.asarray(ny, np.float32) * -r[:, None]
+    a += y
+    a -= x                                                  # c - x
+    d2 = np.einsum("ij,ij->i", a, a)
+    rk = r * DISK_MAP
+    return (d2 < rk * rk) & (r > 0)
+
+
+def _disk_points(x, y, ny, r):
+    """For x (N,3) inside Soft Falloff spheres (c = y - r n_y, radius r
+    (N,)): the point y' of Cycles' disk (centre c, radius r, facing x:
+    kernel/light/point.h samples it whatever |c - x|) that the sphere's
+    light at y stands for, by Lambert's azimuthal equal-area map about the
+    pole p = (x - c) / d: n_y at angle theta from p maps to radius r
+    sin(theta / 2) at the same azimuth u, y' = c + r sqrt((1 - n_y.p) / 2) u.
+    It maps area A on the sphere to A / 4 on the disk, so the sphere's
+    equal-area lights (conversions.sphere_light_to_oriented) sample the
+    disk uniformly, each for a quarter of its area. Returns (w (N,3) unit
+    y' - x, t (N,) |y' - x| >= d, cos_d (N,) = d / t, the disk's cosine)
+    float32."""
+    x, y, ny = (np.asarray(a, np.float64) for a in (x, y, ny))
+    r = np.asarray(r, np.float64)[:, None]
+    c = y - r * ny
+    a = x - c
+    d = np.sqrt(np.einsum("ij,ij->i", a, a))[:, None]
+    p = a / np.maximum(d, 1e-300)                                        # the pole, towards x
+    cos_t = np.einsum("ij,ij->i", ny, p)[:, None]
+    u = ny - cos_t * p                                                   # sin(theta) u
+    su = np.sqrt(np.einsum("ij,ij->i", u, u))[:, None]
+    # (n_y = -p exactly: any direction in the disk's plane)
+    alt = np.cross(p, np.where(np.abs(p[:, :1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]]))
+    u = np.where(su > 1e-12, u / np.maximum(su, 1e-300), alt / np.linalg.norm(alt, axis=1)[:, None])
+    v = c + (r * np.sqrt(np.maximum(1 - cos_t, 0) * 0.5)) * u - x        # y' - x = c + r sin(theta/2) u - x
+    t = np.sqrt(np.einsum("ij,ij->i", v, v))
+    w = v / np.maximum(t, 1e-300)[:, None]
+    return w.astype(np.float32), t.astype(np.float32), (d[:, 0] / np.maximum(t, 1e-300)).astype(np.float32)
+
+
+def inside_disk(wx, wy, wz, dist, g, x, y, ny, lights, light_idx):
+    """Shading points inside a Soft Falloff sphere (|x - c| < r): Cycles'
+    disk still lights them (point.h: the disk of radius r through c facing
+    x, of the sphere's radiance L; from inside it fills the cone sin^2 =
+    r^2 / (d^2 + r^2) as from outside), but every light over the sphere
+    faces away from them; and just outside (|x - c| < DISK_MAP r) few of
+    them face x. Each such pair instead stands for its disk point
+    y' (_disk_points), with a quarter of its cell's area: for a light of
+    intensity I = L A its M*G becomes f(wi') max(0, n_x.wi') cos_d /
+    (4 t^2) (t = |y' - x|, cos_d = d / t). In place on the pair columns
+    (R,) float32 wx, wy, wz (unit x -> y), dist (|y - x|), g (1 / dist^2,
+    set to 1 / (4 t^2)); x, y, ny (R, >=3) the points' positions, the
+    lights' positions and normals. Returns (rows (I,), cos_d (I,)) to
+    replace the emitter cosine of (then apply_factors(inside=rows)), or
+    None. A cut's bound of such pairs: <= M_ub / (4 d^2) (t >= d; bounds.py,
+    soft_ball)."""
+    ft = factor_table(lights)
+    if ft is None or ft.soft_r is None or not light_idx.size:
+        return None
+    r = np.take(ft.soft_r, np.minimum(light_idx, ft.n))
+    # (|c - x| < DISK_MAP r needs |y - x| < (1 + DISK_MAP) r)
+    cand = np.flatnonzero(dist < r * (1 + DISK_MAP))
+    if not cand.size:
+        return None
+    rc = np.take(r, cand)
+    xc = np.take(x, cand, axis=0)[:, :3]
+    yc = np.take(y, cand, axis=0)[:, :3]
+    nc = np.take(ny, cand, axis=0)[:, :3]
+    ins = _inside(xc, yc, nc, rc)
+    if not ins.any():
+        return None
+    rows = cand[ins]
+    w, t, cos_d = _disk_points(xc[ins], yc[ins], nc[ins], rc[ins])
+    wx[rows], wy[rows], wz[rows] = w[:, 0], w[:, 1], w[:, 2]
+    dist[rows] = t
+    g[rows] = np.float32(0.25) / (t * t)                # 1 / (4 t^2): a quarter of the cell's area
+    return rows, cos_d
 
 
 SOFT_RAY_MIN = 0.3   # r / |y - x| below which a Soft Falloff light's shadow ray stays on the sphere
@@ -412,6 +519,13 @@ def soft_falloff_rays(position, point_idx, lights, light_idx, wi, tfar, lit, ray
     c += y                                                  # c = y - r n_y
     a = c - x
     d2 = np.einsum("ij,ij->i", a, a)
+    out = _inside(x, y, np.take(_field(lights, "oriented_normal"), li, axis=0), r)
+    if out.any():
+        # (x inside the sphere or near it: eval_mg's wi, tfar already go to the disk point, inside_disk)
+        keep = ~out
+        rows, r, li, x, y, c, a, d2 = rows[keep], r[keep], li[keep], x[keep], y[keep], c[keep], a[keep], d2[keep]
+        if not rows.size:
+            return
     d = np.sqrt(d2)
     a /= np.maximum(d, EPS)[:, None]                        # axis x -> c
     v = y - x
@@ -515,5 +629,68 @@ def grid_ray_ends(origin, normal, light_idx, lights, direction, tfar, ray_offset
     x = np.take(origin, rows, axis=0)
     soft_falloff_rays(x, None, lights, li, wi, tf, facing, np.float32(ray_offset),
                       geo_normal=np.take(normal, rows, axis=0), tracer=tracer)
+    # origins inside the sphere or near it: the render's rays go to the disk point inside_disk maps y to
+    ins = _inside(x, np.take(_field(lights, "oriented_position"), li, axis=0), ny, r[rows])
+    if ins.any():
+        k = np.flatnonzero(ins)
+        w, t, _ = _disk_points(x[k], np.take(_field(lights, "oriented_position"), li[k], axis=0), ny[k], r[rows][k])
+        wi[k] = w
+        tf[k] = t - np.float32(ray_offset)
     direction[rows] = wi
     tfar[rows] = tf
+
+
+SOFT_BALL_MARGIN = 1e-5   # relative (to |c| + r): the float32 centres eval_mg forms (y - r n_y) lie in the box
+
+
+def node_soft_balls(forest, lights) -> np.ndarray | None:
+    """(K, 7) float32 per forest node: the box [lo (3), hi (3)] of the
+    centres of the Soft Falloff spheres holding one of its oriented lights,
+    and the largest radius r times DISK_MAP (column 6), each widened by
+    SOFT_BALL_MARGIN (|c| + r); rows of nodes without such a light: lo
+    +inf, hi -inf, 0. A point x within column 6 of the box may lie within
+    DISK_MAP r of a centre, where its pairs are the disk's (inside_disk): the
+    bounds add the bound of those (bounds.soft_inside_bound). None when no
+    light has Soft Falloff. Vectorised: the leaves' rows, then unions over
+    the children, one numpy pass per tree level until nothing changes."""
+    ft = factor_table(lights)
+    centre = _field(lights, "sphere_center")
+    if ft is None or ft.soft_r is None or centre is None:
+        return None
+    from .scene import LIGHT_KINDS
+    first, count = (np.asarray(_field(lights, n)) for n in ("sphere_first", "sphere_count"))
+    sphere_of = np.full(ft.n + 1, -1, np.int64)                 # the sphere of each oriented light
+    for_k = np.repeat(np.arange(first.size), count)
+    rows = np.concatenate([np.arange(f, f + c) for f, c in zip(first, count)]) if first.size else np.zeros(0, int)
+    ok = rows < ft.n
+    sphere_of[rows[ok]] = for_k[ok]
+    k = forest.rep.shape[0]
+    out = np.empty((k, 7), np.float64)
+    out[:, 0:3] = np.inf
+    out[:, 3:6] = -np.inf
+    out[:, 6] = 0
+    oriented = forest.kind == LIGHT_KINDS.index("oriented")
+    leaf = np.flatnonzero(forest.leaf & oriented)
+    rep = np.minimum(forest.rep[leaf], ft.n)
+    soft = np.take(ft.soft_r, rep) > 0
+    leaf, rep = leaf[soft], rep[soft]
+    if not leaf.size:
+        return None
+    sk = sphere_of[rep]
+    c = np.asarray(centre, np.float64)[sk]
+    r = np.asarray(ft.soft_r, np.float64)[rep]
+    pad = SOFT_BALL_MARGIN * (np.abs(c).max(axis=1) + r + 1e-3)
+    out[leaf, 0:3] = c - pad[:, None]
+    out[leaf, 3:6] = c + pad[:, None]
+    out[leaf, 6] = r * float(DISK_MAP) + pad
+    inner = np.flatnonzero(~forest.leaf & oriented)
+    a, b = forest.shared[inner], forest.other[inner]
+    while True:
+        lo = np.minimum(out[a, 0:3], out[b, 0:3])
+        hi = np.maximum(out[a, 3:6], out[b, 3:6])
+        rm = np.maximum(out[a, 6], out[b, 6])
+        if np.array_equal(lo, out[inner, 0:3]) and np.array_equal(hi, out[inner, 3:6]) \
+                and np.array_equal(rm, out[inner, 6]):
+            break
+        out[inner, 0:3], out[inner, 3:6], out[inner, 6] = lo, hi, rm
+    return out.astype(np.float32)

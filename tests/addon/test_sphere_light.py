@@ -121,10 +121,12 @@ def test_soft_falloff_on_the_horizon_matches_cycles(addon):
     horizon (sphere_lights.horizon_factor), and the floor cuts it (its
     shadow rays go to the disk at every distance: sphere_lights.cut_rows).
     Over the lit pixels outside the sphere's footprint (floor points
-    farther than 1.1 r from the centre; inside it the engine is black
-    where Cycles' disk lights the floor: not handled) mean <= 1%, p95 <=
-    2%; over the ring from 1.1 r to 1 m, where the horizon factor differs
-    most from d^2/(d^2+r^2), max <= 3%. With d^2/(d^2+r^2) everywhere (the
+    farther than 1.1 r from the centre) mean <= 1%, p95 <= 2%; over the
+    ring from 1.1 r to 1 m, where the horizon factor differs most from
+    d^2/(d^2+r^2), max <= 3%. Within 1.1 r (the 34 floor pixels inside the
+    sphere, black before, and those just outside, up to 85% off before:
+    the disk's points, sphere_lights.inside_disk) measured mean 0.24%, max
+    0.73%: mean <= 0.6%, max <= 1.5%. With d^2/(d^2+r^2) everywhere (the
     factor before) the ring's max is > 10%; with the sphere's rays beyond
     r / SOFT_RAY_MIN (no cut test) the p95 is > 2x the bound."""
     ref = _reference("sphere_horizon")
@@ -144,6 +146,13 @@ def test_soft_falloff_on_the_horizon_matches_cycles(addon):
     before, _ = rel(_horizon_render({"_horizon_rows": lambda *a, **k: None}))
     uncut, _ = rel(_horizon_render({"cut_rows": lambda *a, **k: None}))
     p95 = np.percentile(err[lit], 95)
+    y = record["result"].radiance.astype(np.float64) @ lum
+    near = (yr > 0.01 * yr.mean()) & (dc <= 1.1 * r)          # inside the sphere and just outside
+    inside = near & (dc <= r)
+    print(f"within 1.1 r ({int(near.sum())} px, {int(inside.sum())} inside): mean |rel err| "
+          f"{100 * err[near].mean():.2f}%, max {100 * err[near].max():.2f}%, bias "
+          f"{100 * (y[near] - yr[near]).sum() / yr[near].sum():+.2f}%; inside: mean {100 * err[inside].mean():.2f}%, "
+          f"max {100 * err[inside].max():.2f}%")
     print(f"sphere through the floor, Soft Falloff: {int(lit.sum())} px mean |rel err| {100 * err[lit].mean():.2f}%, "
           f"bias {100 * bias:+.2f}%, p95 {100 * p95:.2f}%; ring 1.1 r - 1 m ({int(ring.sum())} px) mean "
           f"{100 * err[ring].mean():.2f}%, max {100 * err[ring].max():.2f}%; d^2/(d^2+r^2) everywhere: ring mean "
@@ -151,6 +160,7 @@ def test_soft_falloff_on_the_horizon_matches_cycles(addon):
           f"{100 * np.percentile(uncut[lit], 95):.2f}%; {int(((dc <= r) & (yr > 0)).sum())} px inside the sphere")
     assert err[lit].mean() <= 0.01 and p95 <= 0.02
     assert err[ring].max() <= 0.03
+    assert inside.sum() >= 20 and err[near].mean() <= 0.006 and err[near].max() <= 0.015
     assert before[ring].max() > 0.10
     assert np.percentile(uncut[lit], 95) > 0.04
 
@@ -208,6 +218,12 @@ def test_spot_radius_with_soft_falloff_on_the_horizon_matches_cycles(addon):
     sphere_cone, _ = rel(_spot_horizon_render({"_disk_cos_axis": lambda *a, **k: None}))
     p95 = np.percentile(err[lit], 95)
     p95_sphere = np.percentile(sphere_cone[lit], 95)
+    y = record["result"].radiance.astype(np.float64) @ lum
+    allv = yr > 0.01 * yr.mean()
+    print("; ".join(f"{a} r - {b} r ({int(m.sum())} px): mean {100 * err[m].mean():.2f}% max {100 * err[m].max():.2f}% "
+                    f"bias {100 * (y[m] - yr[m]).sum() / max(yr[m].sum(), 1e-30):+.2f}%"
+                    for a, b in ((0, 1.0), (1.0, 1.1), (1.1, 1.5), (1.5, 2.0), (2.0, 3.0), (3.0, 5.0), (5.0, 100))
+                    for m in [(dc > a * r) & (dc <= b * r) & allv] if m.any()))
     print(f"spot through the floor, Soft Falloff: {int(lit.sum())} px mean |rel err| {100 * err[lit].mean():.2f}%, "
           f"bias {100 * bias:+.2f}%, p95 {100 * p95:.2f}%; ring 1.1 r - 1 m ({int(ring.sum())} px) mean "
           f"{100 * err[ring].mean():.2f}%, max {100 * err[ring].max():.2f}%; cone from the sphere's points: mean "

@@ -594,3 +594,92 @@ def test_spot_cone_with_soft_falloff_is_the_disk_samples(x):
     want = _disk_spot_irradiance(x, centre, r, L, axis, cos_half, blend)
     assert want > 0.005
     np.testing.assert_allclose(got, want, rtol=0.06)
+
+
+def test_points_inside_a_soft_sphere_get_the_disk():
+    """Floor points inside a Soft Falloff sphere of 0.35 m (centre 0.05 m
+    above, and 0.1 m below the floor): Cycles' disk through the centre facing
+    x still lights them (point.h), E = L times the disk's cone (sin^2 = r^2
+    / (d^2 + r^2)) clipped by x's horizon (cone_irradiance); the sphere's
+    lights all face away from them (0 before)."""
+    from lightcuts_core.sphere_lights import cone_irradiance
+    r, L = 0.35, 2.0
+    for h in (0.05, -0.1):
+        xy = [(0.1, 0.05), (0.25, 0.0), (0.0, 0.3), (0.32, 0.0)] + ([(0.0, 0.0)] if h > 0 else [])
+        points = _floor_points(xy)
+        d = np.array([math.sqrt(x * x + y * y + h * h) for x, y in xy])
+        assert np.all(d < r)
+        want = L * cone_irradiance(h / d, r * r / (d * d + r * r))
+        part, shape = _sphere_fields((0.0, 0.0, h), r, (L, L, L), True, n=1024)
+        got = _irradiance_sum(points, _lights([part], [shape]))
+        np.testing.assert_allclose(got, want, rtol=3e-3, err_msg=f"h={h}")
+        assert want.min() > 0.1 * L
+
+
+def test_tree_bounds_hold_inside_and_near_the_soft_sphere():
+    """Every node of the light forest over the sunk sphere bounds the
+    shaded M*G of each oriented light below it (the disk's pairs,
+    sphere_lights.inside_disk) at floor points inside the sphere and just
+    outside it, and a glossy point; the error bounds (NodeTable) too."""
+    from lightcuts_core.bounds import NodeTable, error_bound, upper_bound_mg
+    from lightcuts_core.lightforest import LightForest
+    from lightcuts_core.shading import LUMINANCE
+    scene = _floor_sphere_scene()
+    forest = LightForest.build(scene, seed=0)
+    assert forest.soft_ball is not None
+    oriented = np.flatnonzero(forest.kind == 1)
+    parent = np.full(forest.rep.shape[0], -1)
+    inner = oriented[~forest.leaf[oriented]]
+    parent[forest.shared[inner]] = inner
+    parent[forest.other[inner]] = inner
+    leaves = oriented[forest.leaf[oriented]]
+    anc, leaf = [leaves], [leaves]
+    up = parent[leaves]
+    while (up >= 0).any():
+        keep = up >= 0
+        anc.append(up[keep])
+        leaf.append(leaves[keep])
+        leaves, up = leaves[keep], parent[up[keep]]
+    anc, leaf = np.concatenate(anc), np.concatenate(leaf)
+    ang = np.linspace(0, 2 * math.pi, 5, endpoint=False)
+    xy = [(0.8 + s * math.cos(a), 0.2 + s * math.sin(a)) for s in (0.0, 0.1, 0.25, 0.33, 0.345, 0.35, 0.4)
+          for a in ang]
+    points = _floor_points(xy)
+    p = len(xy)
+    points.specular[p // 2:] = 0.3                       # glossy points too
+    points.exponent[p // 2:] = 40.0
+    points.__post_init__()
+    pt = np.repeat(np.arange(p), anc.size)
+    nodes, lights = np.tile(anc, p), np.tile(forest.rep[leaf], p)
+    mg, _, _ = eval_mg("oriented", points, pt, scene, lights)
+    ub = upper_bound_mg("oriented", points, pt, forest.bbox_min[nodes], forest.bbox_max[nodes],
+                        forest.cone_axis[nodes], forest.cone_cos[nodes], soft_ball=forest.soft_ball[nodes])
+    centre = scene.sphere_center[0]
+    inside = np.linalg.norm(points.position[pt] - centre, axis=1) < scene.sphere_radius[0]
+    assert (mg[inside, 0] > 0).sum() > 10000 and (mg[~inside, 0] > 0).sum() > 1000
+    assert np.all(ub >= mg), (mg - ub).max()
+    assert np.isfinite(ub[inside & (mg[:, 0] > 0)]).mean() > 0.5     # (not merely infinite)
+    table = NodeTable(forest.bbox_min, forest.bbox_max, forest.intensity, forest.cone_axis, forest.cone_cos,
+                      soft_ball=forest.soft_ball)
+    err = error_bound("oriented", points, pt, table, nodes)
+    want = (mg * forest.intensity[nodes] * LUMINANCE).sum(1)
+    assert np.all(err >= want * (1 - 1e-5)), (want - err).max()
+
+
+@pytest.mark.parametrize("mode", [dict(block_cuts=False, visibility_grid=False),
+                                  dict(block_cuts=True, visibility_grid=False),
+                                  dict(block_cuts=True)], ids=["plain", "block", "grid"])
+def test_lightcuts_within_bounds_inside_the_sunk_sphere(mode):
+    """The sphere sunk into the floor: the floor pixels inside it are lit
+    by the disk (reference), and Lightcuts at 2% keeps every pixel within
+    its cut's error bound there too (plain, block cuts, the visibility
+    grid), with cuts that do not take every light of the sphere."""
+    scene = _floor_sphere_scene()
+    renderer = Renderer(scene)
+    try:
+        ref = renderer.render(RenderSettings(reference=True))
+        result = renderer.render(RenderSettings(error=0.02, **mode))
+    finally:
+        renderer.close()
+    assert_within_cut_bound(result, ref, str(mode))
+    assert result.cut_size.mean() < 0.5 * scene.sphere_count[0]
