@@ -358,7 +358,7 @@ def _row_sum(a):
 def _soft_inside_groups(ub, rows, soft_rows) -> None:
     """ub (R,3) = max(ub, the bound of the disk's pairs) for the (block,
     node) pairs whose block's box of points comes within r_max of the box
-    of the node's Soft Falloff centres (soft_rows (R,7),
+    of the node's Soft Falloff centres (soft_rows (R,14),
     sphere_lights.node_soft_balls): a point inside a sphere has M*G <=
     M_ub / (4 d^2), d >= the boxes' distance (bounds.soft_inside_bound),
     M_ub the block's material bound over every direction."""

@@ -534,6 +534,8 @@ def emitter_cos_ub_framed(c, h, margin, frame, cos_b, sin_b):
 
 
 def _upper_bound_chunk(kind, points, sel, bbox_min, bbox_max, cone, any_glossy, min_d2=0.0, widen=0.0):
+    # (kind "material": the material term alone, M_ub over the directions
+    # from x to the box, for soft_inside_bound)
     x = None if kind == "directional" else _pick(points.position, sel)
     lo, nhi, c2, s, m2 = _box(bbox_min, bbox_max, x)
     # Material term (sec. 4.1): rho_d/pi + rho_s (n+2)/(2pi) cos_lobe_ub^n,
@@ -549,7 +551,7 @@ def _upper_bound_chunk(kind, points, sel, bbox_min, bbox_max, cone, any_glossy, 
     scale_rows(mat, cos_recv)
     if lg is not None:
         mat[gi] += scale_rows(spec, lg)
-    if kind == "directional":
+    if kind in ("directional", "material"):
         # G = 1
         mat *= BOUND_INFLATE
         return mat
@@ -579,7 +581,7 @@ def upper_bound_mg(kind: str, points: ShadingPoints, point_idx, bbox_min, bbox_m
     cone_axis (R,3), cone_cos (R,): the node's cone of light normals
         (oriented only; None = whole sphere).
     min_d2: clamped VPLs (Scene.vpl_clamp^2): G uses max(d^2, min_d2).
-    soft_ball (R,7) or None: the nodes' rows of sphere_lights.node_soft_balls
+    soft_ball (R,14) or None: the nodes' rows of sphere_lights.node_soft_balls
         (oriented: the bound is the max with soft_inside_bound's).
 
     Returns (R,3) float32 >= mg of every light of the node (per channel),
@@ -624,7 +626,7 @@ def soft_inside_bound(points: ShadingPoints, point_idx, soft_rows) -> tuple:
     """Points inside a Soft Falloff sphere (sphere_lights.inside_disk): a
     pair's M*G there is f(wi) max(0, n.wi) cos_d / (4 t^2) with t >= d =
     |x - c|, so <= M_ub / (4 d^2) (M_ub the material bound over every
-    direction: wi is a disk point's). For R pairs, soft_rows (R, 7) their
+    direction: wi is a disk point's), times the spot's (soft_spot_bound). For R pairs, soft_rows (R, 14) their
     nodes' rows of sphere_lights.node_soft_balls (the box of the spheres'
     centres and the largest radius r): the pairs with x within r of the
     box (possibly inside a sphere; d >= d_box, x's distance to the box)
@@ -639,14 +641,56 @@ def soft_inside_bound(points: ShadingPoints, point_idx, soft_rows) -> tuple:
         return None, None
     pt = rows if point_idx is None else np.take(point_idx, rows)
     f = rows.size
-    mat = upper_bound_mg("directional", points, pt, np.broadcast_to(_ALL_LO, (f, 3)),
-                         np.broadcast_to(_ALL_HI, (f, 3)))
+    # M_ub over the directions from x to the box of the spheres' balls (it
+    # holds every disk point; the whole sphere of directions when x is in it)
+    sr = np.take(soft_rows, rows, axis=0)
+    ball_lo = sr[:, 0:3] - sr[:, 7:8]
+    ball_hi = sr[:, 3:6] + sr[:, 7:8]
+    mat = np.empty((f, 3), np.float32)
+    any_glossy = bool(points.glossy.any())
+    for a in range(0, f, CHUNK):
+        b = min(a + CHUNK, f)
+        mat[a:b] = _upper_bound_chunk("material", points, pt[a:b], ball_lo[a:b], ball_hi[a:b], None, any_glossy)
     d2 = np.take(d2, rows)
     with np.errstate(divide="ignore", invalid="ignore"):
         g = np.where(d2 > 0, np.float32(0.25) / d2, np.float32(np.inf)) * BOUND_INFLATE   # 1 / (4 d^2)
+        g *= soft_spot_bound(np.take(pos, rows, axis=0), np.take(soft_rows, rows, axis=0))
         out = mat * g[:, None]
     out[mat == 0] = 0
     return rows, out
+
+
+SPOT_COS_EPS = 1e-5   # added to the cone cosine bound (float32 rounding of the disk point's direction)
+
+
+def soft_spot_bound(x, soft_rows) -> np.ndarray:
+    """(F,) float32 >= the spot factor of every disk pair (inside_disk) of
+    points x (F,3) with nodes whose lights belong to one spot sphere
+    (soft_rows (F,14) of sphere_lights.node_soft_balls; 1 for the other
+    rows): the disk points y' lie in the ball (c, r), so the directions x - y'
+    lie within sigma = asin(r / d) of x - c (d = |x - c| > r) and cos_axis
+    = dot(x - y', axis) / |x - y'| <= cos(max(0, theta - sigma)), theta the
+    angle of x - c from the axis (Cycles' light tree bounds a spot the same
+    way, spot_light_tree_parameters); the factor smoothstep((cos_axis -
+    cos_half) / ((1 - cos_half) blend)) is monotone in cos_axis."""
+    out = np.ones(x.shape[0], np.float32)
+    spot = np.flatnonzero((soft_rows[:, 8] >= 0) & (soft_rows[:, 12] >= -1))
+    if not spot.size:
+        return out
+    sr = soft_rows[spot].astype(np.float64)
+    c = (sr[:, 0:3] + sr[:, 3:6]) * 0.5
+    rr = sr[:, 7] + np.abs(sr[:, 3:6] - sr[:, 0:3]).max(axis=1)        # (the padded ball holds the disk)
+    v = x[spot].astype(np.float64) - c
+    d = np.sqrt(np.einsum("ij,ij->i", v, v))
+    cos_t = np.einsum("ij,ij->i", v, sr[:, 9:12]) / np.maximum(d, 1e-300)
+    sin_s = np.minimum(rr / np.maximum(d, 1e-300), 1)
+    cos_s = np.sqrt(1 - sin_s * sin_s)
+    sin_t = np.sqrt(np.maximum(1 - cos_t * cos_t, 0))
+    # cos(theta - sigma) = cos_t cos_s + sin_t sin_s, 1 where theta <= sigma
+    ub = np.where((cos_t >= cos_s) | (rr >= d), 1.0, cos_t * cos_s + sin_t * sin_s) + SPOT_COS_EPS
+    u = np.clip((ub - sr[:, 12]) * sr[:, 13], 0, 1)
+    out[spot] = (u * u * (3 - 2 * u)).astype(np.float32)               # smoothstep
+    return out
 
 
 class NodeTable:
@@ -656,7 +700,7 @@ class NodeTable:
     base (K,9) float32: bbox_min (3), bbox_max (3), intensity * LUMINANCE / pi
     (3). cone (K,11) float32 or None: the frame rows t, b, axis (9) of the
     normal cone and the widened cone's cos_b, sin_b (see emitter_cos_ub).
-    soft_ball (K,7) float32 or None: sphere_lights.node_soft_balls (the
+    soft_ball (K,14) float32 or None: sphere_lights.node_soft_balls (the
     oriented nodes' bound adds soft_inside_bound's).
     """
 

@@ -33,7 +33,8 @@ multiply the M*G of each such oriented light y for a shaded point x
   dot(x - y, axis) / |x - y|; with Soft Falloff the sample is the disk
   point y' that y maps to (_disk_cos_axis), not y.
 
-- points inside the sphere, or within DISK_MAP r of its centre (Soft
+- points inside the sphere, or within DISK_MAP r of its centre (a spot's
+  DISK_MAP_SPOT r; Soft
   Falloff): every light over the sphere faces away from them (or but a
   few face them), yet Cycles' disk lights them as any other point; there
   each pair stands for a point of the disk instead (inside_disk: the
@@ -61,6 +62,9 @@ import numpy as np
 # exactly 1 (r = 0; cos_half = -2 and inverse 1: smoothstep(cos_axis + 2) = 1).
 HARD = np.float32(1e30)   # blend 0: a hard step (t = +-huge, or 0 on the edge: 0, as cos_axis > cos_half)
 EPS = np.float32(1e-30)   # (d = 0: 0/0 avoided; a row without Soft Falloff stays exactly 1)
+# |x - c| < DISK_MAP r (DISK_MAP_SPOT r for a spot): the sphere's lights stand for the disk's points (inside_disk)
+DISK_MAP = np.float32(1.1)
+DISK_MAP_SPOT = np.float32(2.0)
 _TABLES: dict = {}   # id(Scene.sphere_first) -> (arrays, FactorTable): the last scenes' tables
 
 
@@ -73,6 +77,7 @@ class FactorTable:
     soft_r: np.ndarray | None
     spot: np.ndarray | None
     owned: np.ndarray
+    map_r: np.ndarray | None = None     # (Nf+1,) the disk map's radius (_inside): soft_r x DISK_MAP(_SPOT)
 
     @property
     def n(self) -> int:
@@ -118,7 +123,11 @@ def factor_table(lights) -> FactorTable | None:
             smooth = (1 - cos_half[ks].astype(np.float32)) * blend[ks].astype(np.float32)
             spot[rs, 1] = np.where(smooth > 0, 1 / np.maximum(smooth, 1e-30), HARD)
             spot[rs, 2:5] = axis[ks]
-        out = FactorTable(soft_r, spot, owned)
+        map_r = None
+        if soft_r is not None:
+            with_cone = np.zeros(n + 1, bool) if spot is None else spot[:, 0] >= -1
+            map_r = soft_r * np.where(with_cone, DISK_MAP_SPOT, DISK_MAP).astype(np.float32)
+        out = FactorTable(soft_r, spot, owned, map_r)
     if len(_TABLES) > 8:
         _TABLES.clear()
     _TABLES[id(arrays[0])] = (arrays, out)
@@ -329,24 +338,27 @@ def _horizon_rows(g, wx, wy, wz, dist, r, dc2, r2, lights, light_idx, normal, li
     return rows, horizon_factor(h, d2, rr * rr).astype(np.float32)
 
 
-DISK_MAP = np.float32(1.1)   # |x - c| < DISK_MAP r: the sphere's lights stand for the disk's points (inside_disk)
-
-
-def _inside(x, y, ny, r) -> np.ndarray:
-    """(N,) bool: x (N,3) lies inside, or within DISK_MAP r of the centre
-    of, the sphere of radius r (N,) whose light sits at y (N,3) with
-    outward normal ny (N,3): |x - c| < DISK_MAP r, c = y - r n_y (float32,
-    the same operations wherever it is asked: eval_mg's inside_disk,
-    soft_falloff_rays, grid_ray_ends). Just outside the sphere (d < 1.05 r)
-    the few lights of the visible cap straddle x's horizon: as the
-    sphere's lights times horizon_factor they were up to 85% off Cycles'
-    disk (tests/addon/test_sphere_light.py)."""
+def _inside(x, y, ny, r, rk) -> np.ndarray:
+    """(N,) bool: x (N,3) lies inside, or within rk (N,) (FactorTable.map_r)
+    of the centre of, the sphere of radius r (N,) whose light sits at y
+    (N,3) with outward normal ny (N,3): |x - c| < rk, c = y - r n_y
+    (float32, the same operations wherever it is asked: eval_mg's
+    inside_disk, soft_falloff_rays, grid_ray_ends). rk = DISK_MAP r: just
+    outside the sphere (d < 1.05 r) the few lights of the visible cap
+    straddle x's horizon: as the sphere's lights times horizon_factor they
+    were up to 85% off Cycles' disk (tests/addon/test_sphere_light.py,
+    sunk sphere). rk = DISK_MAP_SPOT r for a spot: the horizon factor
+    rescales the lights above x's horizon, whose disk images do not span
+    the cone's attenuation as the disk's clipped part does (spot_horizon:
+    -31% at 1.1-1.5 r, -12% at 1.5-2 r). Not farther: the bound of the
+    disk's pairs (bounds.soft_inside_bound) does not shrink down the
+    sphere's subtree, so cuts there reach max_cut at the cone's edge."""
     r = np.asarray(r, np.float32)
     a = np.asarray(ny, np.float32) * -r[:, None]
     a += y
     a -= x                                                  # c - x
     d2 = np.einsum("ij,ij->i", a, a)
-    rk = r * DISK_MAP
+    rk = np.asarray(rk, np.float32)
     return (d2 < rk * rk) & (r > 0)
 
 
@@ -399,16 +411,19 @@ def inside_disk(wx, wy, wz, dist, g, x, y, ny, lights, light_idx):
     ft = factor_table(lights)
     if ft is None or ft.soft_r is None or not light_idx.size:
         return None
-    r = np.take(ft.soft_r, np.minimum(light_idx, ft.n))
-    # (|c - x| < DISK_MAP r needs |y - x| < (1 + DISK_MAP) r)
-    cand = np.flatnonzero(dist < r * (1 + DISK_MAP))
+    idx = np.minimum(light_idx, ft.n)
+    r = np.take(ft.soft_r, idx)
+    rk = np.take(ft.map_r, idx)
+    # (|c - x| < rk needs |y - x| < r + rk)
+    cand = np.flatnonzero(dist < r + rk)
     if not cand.size:
         return None
     rc = np.take(r, cand)
+    rkc = np.take(rk, cand)
     xc = np.take(x, cand, axis=0)[:, :3]
     yc = np.take(y, cand, axis=0)[:, :3]
     nc = np.take(ny, cand, axis=0)[:, :3]
-    ins = _inside(xc, yc, nc, rc)
+    ins = _inside(xc, yc, nc, rc, rkc)
     if not ins.any():
         return None
     rows = cand[ins]
@@ -519,7 +534,8 @@ def soft_falloff_rays(position, point_idx, lights, light_idx, wi, tfar, lit, ray
     c += y                                                  # c = y - r n_y
     a = c - x
     d2 = np.einsum("ij,ij->i", a, a)
-    out = _inside(x, y, np.take(_field(lights, "oriented_normal"), li, axis=0), r)
+    out = _inside(x, y, np.take(_field(lights, "oriented_normal"), li, axis=0), r,
+                  np.take(ft.map_r, np.minimum(li, ft.n)))
     if out.any():
         # (x inside the sphere or near it: eval_mg's wi, tfar already go to the disk point, inside_disk)
         keep = ~out
@@ -630,7 +646,9 @@ def grid_ray_ends(origin, normal, light_idx, lights, direction, tfar, ray_offset
     soft_falloff_rays(x, None, lights, li, wi, tf, facing, np.float32(ray_offset),
                       geo_normal=np.take(normal, rows, axis=0), tracer=tracer)
     # origins inside the sphere or near it: the render's rays go to the disk point inside_disk maps y to
-    ins = _inside(x, np.take(_field(lights, "oriented_position"), li, axis=0), ny, r[rows])
+    ft = factor_table(lights)
+    ins = _inside(x, np.take(_field(lights, "oriented_position"), li, axis=0), ny, r[rows],
+                  np.take(ft.map_r, np.minimum(li, ft.n)))
     if ins.any():
         k = np.flatnonzero(ins)
         w, t, _ = _disk_points(x[k], np.take(_field(lights, "oriented_position"), li[k], axis=0), ny[k], r[rows][k])
@@ -643,16 +661,22 @@ def grid_ray_ends(origin, normal, light_idx, lights, direction, tfar, ray_offset
 SOFT_BALL_MARGIN = 1e-5   # relative (to |c| + r): the float32 centres eval_mg forms (y - r n_y) lie in the box
 
 
+SOFT_BALL_COLUMNS = 14
+
+
 def node_soft_balls(forest, lights) -> np.ndarray | None:
-    """(K, 7) float32 per forest node: the box [lo (3), hi (3)] of the
+    """(K, 14) float32 per forest node: the box [lo (3), hi (3)] of the
     centres of the Soft Falloff spheres holding one of its oriented lights,
-    and the largest radius r times DISK_MAP (column 6), each widened by
-    SOFT_BALL_MARGIN (|c| + r); rows of nodes without such a light: lo
-    +inf, hi -inf, 0. A point x within column 6 of the box may lie within
-    DISK_MAP r of a centre, where its pairs are the disk's (inside_disk): the
-    bounds add the bound of those (bounds.soft_inside_bound). None when no
-    light has Soft Falloff. Vectorised: the leaves' rows, then unions over
-    the children, one numpy pass per tree level until nothing changes."""
+    their largest disk map radius (column 6, FactorTable.map_r) and radius (7), each
+    widened by SOFT_BALL_MARGIN (|c| + r); the sphere (8: its index, -1
+    for several) and, for one sphere with a cone, the spot [axis (9:12),
+    cos_half (12), 1 / ((1 - cos_half) blend) (13)] (else -2, 1: no
+    cone). Rows of nodes without such a light: lo +inf, hi -inf, 0. A
+    point x within column 6 of the box may lie within the map radius of a
+    centre, where its pairs are the disk's (inside_disk): the bounds add
+    the bound of those (bounds.soft_inside_bound). None when no light has
+    Soft Falloff. Vectorised: the leaves' rows, then unions over the
+    children, one numpy pass per tree level until nothing changes."""
     ft = factor_table(lights)
     centre = _field(lights, "sphere_center")
     if ft is None or ft.soft_r is None or centre is None:
@@ -665,10 +689,14 @@ def node_soft_balls(forest, lights) -> np.ndarray | None:
     ok = rows < ft.n
     sphere_of[rows[ok]] = for_k[ok]
     k = forest.rep.shape[0]
-    out = np.empty((k, 7), np.float64)
+    out = np.empty((k, SOFT_BALL_COLUMNS), np.float64)
     out[:, 0:3] = np.inf
     out[:, 3:6] = -np.inf
-    out[:, 6] = 0
+    out[:, 6:8] = 0
+    out[:, 8] = -2                                              # (-2: no Soft Falloff light below)
+    out[:, 9:12] = 0
+    out[:, 12] = -2
+    out[:, 13] = 1
     oriented = forest.kind == LIGHT_KINDS.index("oriented")
     leaf = np.flatnonzero(forest.leaf & oriented)
     rep = np.minimum(forest.rep[leaf], ft.n)
@@ -682,15 +710,27 @@ def node_soft_balls(forest, lights) -> np.ndarray | None:
     pad = SOFT_BALL_MARGIN * (np.abs(c).max(axis=1) + r + 1e-3)
     out[leaf, 0:3] = c - pad[:, None]
     out[leaf, 3:6] = c + pad[:, None]
-    out[leaf, 6] = r * float(DISK_MAP) + pad
+    out[leaf, 6] = np.asarray(ft.map_r, np.float64)[rep] + pad
+    out[leaf, 7] = r + pad
+    out[leaf, 8] = sk
+    if ft.spot is not None:
+        spot = ft.spot[rep].astype(np.float64)
+        out[leaf, 9:12] = spot[:, 2:5]
+        out[leaf, 12] = spot[:, 0]
+        out[leaf, 13] = spot[:, 1]
     inner = np.flatnonzero(~forest.leaf & oriented)
     a, b = forest.shared[inner], forest.other[inner]
     while True:
-        lo = np.minimum(out[a, 0:3], out[b, 0:3])
-        hi = np.maximum(out[a, 3:6], out[b, 3:6])
-        rm = np.maximum(out[a, 6], out[b, 6])
-        if np.array_equal(lo, out[inner, 0:3]) and np.array_equal(hi, out[inner, 3:6]) \
-                and np.array_equal(rm, out[inner, 6]):
+        new = np.empty((inner.size, SOFT_BALL_COLUMNS))
+        new[:, 0:3] = np.minimum(out[a, 0:3], out[b, 0:3])
+        new[:, 3:6] = np.maximum(out[a, 3:6], out[b, 3:6])
+        new[:, 6:8] = np.maximum(out[a, 6:8], out[b, 6:8])
+        ia, ib = out[a, 8], out[b, 8]
+        one = np.where(ia == -2, ib, np.where((ib == -2) | (ia == ib), ia, -1))
+        new[:, 8] = one
+        src = np.where((ia == -2)[:, None], out[b, 9:14], out[a, 9:14])     # (the spot of the one sphere)
+        new[:, 9:14] = np.where((one >= 0)[:, None], src, [[0, 0, 0, -2, 1]])
+        if np.array_equal(new, out[inner]):
             break
-        out[inner, 0:3], out[inner, 3:6], out[inner, 6] = lo, hi, rm
+        out[inner] = new
     return out.astype(np.float32)

@@ -194,13 +194,18 @@ def test_spot_radius_with_soft_falloff_on_the_horizon_matches_cycles(addon):
     the sphere straddles every floor point's horizon and the floor cuts it
     (sphere_lights.horizon_factor and cut_rows), times the cone, which
     Cycles evaluates from each disk sample (sphere_lights._disk_cos_axis).
-    Over the lit pixels outside 1.1 r of the centre (inside: not handled)
-    measured mean 1.19%, p95 4.65%, bias -3.82% (the pixels nearest the
-    light, in front of it, are dark by up to 39%: the horizon factor
-    rescales the sphere's lights above the horizon, whose disk images lie
-    higher on the disk, where the cone is dimmer, than the disk's clipped
-    lower part; not handled); with the cone from the sphere's points
-    instead the p95 is 27%."""
+    Within DISK_MAP_SPOT r = 2 r of the centre the sphere's lights stand
+    for the disk's points (sphere_lights.inside_disk: the cone from each
+    disk point, x's horizon clipping the disk point by point, as Cycles
+    samples it). Over the lit pixels outside 1.1 r: measured mean 0.55%,
+    bias -0.39%, p95 2.01%, ring (1.1 r - 1 m) max 7.0%; bounds mean <= 0.8%,
+    |bias| <= 1%, p95 <= 3%, ring max <= 10%. With the disk map only within
+    1.1 r (the horizon factor times the cone from the sphere's lights' disk
+    images beyond: before) mean 1.19%, bias -3.81%, p95 4.65%, ring max
+    38.8% (the floor in front of the light: the horizon factor rescales the
+    lights above x's horizon, whose disk images do not span the cone as the
+    disk's clipped part does): the ring max must be > 20% there. With the
+    cone from the sphere's points instead the p95 is > 3x."""
     ref = _reference("spot_horizon")
     r = sphere_scenes.RADIUS
     record = _spot_horizon_render()
@@ -216,6 +221,8 @@ def test_spot_radius_with_soft_falloff_on_the_horizon_matches_cycles(addon):
 
     err, bias = rel(record)
     sphere_cone, _ = rel(_spot_horizon_render({"_disk_cos_axis": lambda *a, **k: None}))
+    from lightcuts_core import sphere_lights
+    before, before_bias = rel(_spot_horizon_render({"DISK_MAP_SPOT": sphere_lights.DISK_MAP}))
     p95 = np.percentile(err[lit], 95)
     p95_sphere = np.percentile(sphere_cone[lit], 95)
     y = record["result"].radiance.astype(np.float64) @ lum
@@ -228,9 +235,12 @@ def test_spot_radius_with_soft_falloff_on_the_horizon_matches_cycles(addon):
           f"bias {100 * bias:+.2f}%, p95 {100 * p95:.2f}%; ring 1.1 r - 1 m ({int(ring.sum())} px) mean "
           f"{100 * err[ring].mean():.2f}%, max {100 * err[ring].max():.2f}%; cone from the sphere's points: mean "
           f"{100 * sphere_cone[lit].mean():.2f}%, p95 {100 * p95_sphere:.2f}%, ring max "
-          f"{100 * sphere_cone[ring].max():.2f}%; {int(((dc <= r) & (yr > 0)).sum())} px inside the sphere")
-    assert err[lit].mean() <= 0.015 and p95 <= 0.06 and abs(bias) <= 0.05
-    assert err[ring].max() <= 0.5
+          f"{100 * sphere_cone[ring].max():.2f}%; {int(((dc <= r) & (yr > 0)).sum())} px inside the sphere; "
+          f"disk map within 1.1 r only: mean {100 * before[lit].mean():.2f}%, bias {100 * before_bias:+.2f}%, p95 "
+          f"{100 * np.percentile(before[lit], 95):.2f}%, ring max {100 * before[ring].max():.2f}%")
+    assert err[lit].mean() <= 0.008 and p95 <= 0.03 and abs(bias) <= 0.01
+    assert err[ring].max() <= 0.10
+    assert before[ring].max() > 0.20
     assert p95_sphere > 3 * p95
 
 

@@ -683,3 +683,65 @@ def test_lightcuts_within_bounds_inside_the_sunk_sphere(mode):
         renderer.close()
     assert_within_cut_bound(result, ref, str(mode))
     assert result.cut_size.mean() < 0.5 * scene.sphere_count[0]
+
+
+def _floor_spot_scene():
+    """tiny_scene with a Soft Falloff spot sphere of 0.3 m, its centre 0.25 m
+    above the floor, aimed along the floor (80 deg, blend 1), and its own
+    lights (the addon's spot_horizon scene in small)."""
+    base = testscenes.tiny_scene(48, 36)
+    axis = np.array([1.0, 0.2, -0.25])
+    axis /= np.linalg.norm(axis)
+    part, shape = _sphere_fields((0.3, 0.0, 0.25), 0.3, (3.0, 2.8, 2.5), True, n=1024, seed=3,
+                                 cone=(tuple(axis), math.cos(math.radians(40)), 1.0))
+    own = (base.oriented_position, base.oriented_normal, base.oriented_intensity)
+    lights = _lights([part, own], [shape])
+    lights.pop("sphere_visibility")
+    return dataclasses.replace(base, **lights, sphere_visibility=np.zeros(1, np.int32)).validate()
+
+
+def test_tree_bounds_hold_near_a_soft_spot_sphere():
+    """The spot sphere over the floor: every node bounds the M*G (the disk's
+    pairs within DISK_MAP_SPOT r, with the cone from each disk point) of each of
+    its lights at floor points around, in front of and behind the spot,
+    and the bound of the disk's pairs takes the cone (soft_spot_bound:
+    behind the spot far below the bound without it)."""
+    from lightcuts_core import bounds
+    from lightcuts_core.lightforest import LightForest
+    from lightcuts_core.sphere_lights import DISK_MAP_SPOT
+    scene = _floor_spot_scene()
+    forest = LightForest.build(scene, seed=0)
+    oriented = np.flatnonzero(forest.kind == 1)
+    parent = np.full(forest.rep.shape[0], -1)
+    inner = oriented[~forest.leaf[oriented]]
+    parent[forest.shared[inner]] = inner
+    parent[forest.other[inner]] = inner
+    leaves = oriented[forest.leaf[oriented]]
+    anc, leaf = [leaves], [leaves]
+    up = parent[leaves]
+    while (up >= 0).any():
+        keep = up >= 0
+        anc.append(up[keep])
+        leaf.append(leaves[keep])
+        leaves, up = leaves[keep], parent[up[keep]]
+    anc, leaf = np.concatenate(anc), np.concatenate(leaf)
+    r = 0.3
+    ang = np.linspace(0, 2 * math.pi, 9, endpoint=False)
+    xy = [(0.3 + s * r * math.cos(a), s * r * math.sin(a)) for s in (0.5, 0.9, 1.2, 1.6, 0.98 * float(DISK_MAP_SPOT), 2.5)
+          for a in ang]
+    points = _floor_points(xy)
+    p = len(xy)
+    pt = np.repeat(np.arange(p), anc.size)
+    nodes, lights = np.tile(anc, p), np.tile(forest.rep[leaf], p)
+    mg, _, _ = eval_mg("oriented", points, pt, scene, lights)
+    ub = bounds.upper_bound_mg("oriented", points, pt, forest.bbox_min[nodes], forest.bbox_max[nodes],
+                               forest.cone_axis[nodes], forest.cone_cos[nodes], soft_ball=forest.soft_ball[nodes])
+    assert (mg[:, 0] > 0).sum() > 10000
+    assert np.all(ub >= mg), (mg - ub).max()
+    rows, with_cone = bounds.soft_inside_bound(points, pt, forest.soft_ball[nodes])
+    behind = np.take(points.position[:, 0], np.take(pt, rows)) < 0.3 - 1.5 * r
+    assert behind.sum() > 100
+    ones = forest.soft_ball[nodes][rows].copy()
+    ones[:, 12] = -2
+    _, without = bounds.soft_inside_bound(points, pt[rows], ones)
+    assert np.all(with_cone <= without) and np.median(with_cone[behind, 0] / without[behind, 0]) < 0.1
