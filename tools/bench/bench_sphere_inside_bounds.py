@@ -1,22 +1,26 @@
-"""Why points inside a Soft Falloff sphere stay dark (docs/MATERIALS.md):
-the light tree's upper bounds of the nodes holding the sphere's lights,
-at floor points inside the sphere sunk into the floor of
-tests/core/test_sphere_lights.py (_floor_sphere_scene: centre 0.05 m up,
-r 0.35 m). Cycles' disk lights such a point (kernel/light/point.h: the
-disk faces it whatever its distance), but every oriented light of the
-sphere faces away from it, so the nodes whose box does not hold the
-point get a bound of 0 from their cone of normals: light given to those
-lights there would not be bounded.
+"""Points inside a Soft Falloff sphere (docs/MATERIALS.md): the light
+tree's bounds there and what the cuts cost, on the sphere sunk into the
+floor of tests/core/test_sphere_lights.py (_floor_sphere_scene: centre
+0.05 m up, r 0.35 m, 1,024 lights). Since session 12 such a point's pairs
+are the disk's (sphere_lights.inside_disk), bounded by M_ub / (4 d^2)
+(bounds.soft_inside_bound); before, every light faced away from it and
+the point was black.
 
-    .venv/bin/python tools/bench/bench_sphere_inside_bounds.py
+    .venv/bin/python tools/bench/bench_sphere_inside_bounds.py [--size 96x72]
 
-Prints, per point, the nodes of the sphere's lights only, how many hold
-the point in their box (bound inf: refined), how many are bounded by 0,
-and how many by a finite positive value.
+Prints, per floor point, the nodes of the sphere's lights only: how many
+hold the point in their box (bound inf: refined), are bounded by 0, by
+a finite positive value, and the root's bound over the sphere's value
+there; then a render (error 2%, plain cuts and block cuts) against the
+exact reference: the pixels whose floor point lies within 1.1 r of the
+centre (the disk's pairs) and the others: their count, mean cut size,
+largest relative error.
 """
 
 from __future__ import annotations
 
+import argparse
+import dataclasses
 import os
 import sys
 
@@ -27,13 +31,23 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 
 from lightcuts_core.bounds import upper_bound_mg  # noqa: E402
 from lightcuts_core.lightforest import LightForest  # noqa: E402
+from lightcuts_core.shading import LUMINANCE, eval_mg  # noqa: E402
 from lightcuts_core.visgrid import ForestLayout  # noqa: E402
 
 
 def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--size", default="96x72")
+    args = ap.parse_args()
     import test_sphere_lights as t
+    from lightcuts_core import camera
+    from lightcuts_core.render import Renderer, RenderSettings
+    from lightcuts_core.sphere_lights import DISK_MAP
     scene = t._floor_sphere_scene()
+    w, h = (int(v) for v in args.size.split("x"))
+    scene = dataclasses.replace(scene, width=w, height=h).validate()
     first, count = int(scene.sphere_first[0]), int(scene.sphere_count[0])
+    c, r = scene.sphere_center[0].astype(np.float64), float(scene.sphere_radius[0])
     forest = LightForest.build(scene)
     layout = ForestLayout.of(forest)
     light = forest.rep[layout.leaf_node]
@@ -42,14 +56,40 @@ def main():
     pure = np.array([k for k in oriented
                      if np.all((light[layout.start[k]:layout.start[k] + layout.count[k]] >= first)
                                & (light[layout.start[k]:layout.start[k] + layout.count[k]] < first + count))])
+    root = pure[np.argmax(forest.intensity[pure, 1])]
     for xy in [(0.8, 0.2), (0.95, 0.2), (0.8, 0.45), (1.05, 0.3)]:
         x = t._floor_points([xy])
         ub = upper_bound_mg("oriented", x, np.zeros(pure.size, np.int64), forest.bbox_min[pure],
-                            forest.bbox_max[pure], forest.cone_axis[pure], forest.cone_cos[pure])[:, 0]
-        d = float(np.linalg.norm(x.position[0] - scene.sphere_center[0]))
-        print(f"floor point {xy} ({d:.3f} m from the centre, r {float(scene.sphere_radius[0]):.2f}): "
-              f"{pure.size} nodes of the sphere's lights; x in the box (inf) {int(np.isinf(ub).sum())}, "
-              f"bound 0 {int((ub == 0).sum())}, finite > 0 {int((np.isfinite(ub) & (ub > 0)).sum())}")
+                            forest.bbox_max[pure], forest.cone_axis[pure], forest.cone_cos[pure],
+                            soft_ball=None if forest.soft_ball is None else forest.soft_ball[pure])[:, 0]
+        li = np.arange(first, first + count)
+        mg, _, _ = eval_mg("oriented", x, np.zeros(count, np.int64), scene, li)
+        value = float((mg[:, 0] * scene.oriented_intensity[li, 0]).sum())
+        root_ub = float(ub[np.searchsorted(pure, root)] * forest.intensity[root, 0])
+        d = float(np.linalg.norm(x.position[0] - c))
+        print(f"floor point {xy} ({d:.3f} m from the centre, r {r:.2f}): {pure.size} nodes of the sphere's "
+              f"lights; x in the box (inf) {int(np.isinf(ub).sum())}, bound 0 {int((ub == 0).sum())}, "
+              f"finite > 0 {int((np.isfinite(ub) & (ub > 0)).sum())}; the sphere's light there {value:.4g}, "
+              f"root bound / it {root_ub / value if value > 0 else float('inf'):.3g}")
+    py, px = np.mgrid[0:scene.height, 0:scene.width]
+    o, dr = camera.generate_rays(scene, px.ravel() + 0.5, py.ravel() + 0.5)
+    tt = -o[:, 2] / np.minimum(dr[:, 2], -1e-9)
+    dc = np.where(dr[:, 2] < 0, np.linalg.norm(o + tt[:, None] * dr - c, axis=1), np.inf).reshape(scene.height,
+                                                                                                 scene.width)
+    renderer = Renderer(scene)
+    try:
+        ref = renderer.render(RenderSettings(reference=True)).radiance @ LUMINANCE
+        for name, kw in (("plain", dict(block_cuts=False, visibility_grid=False)), ("block cuts", {})):
+            res = renderer.render(RenderSettings(error=0.02, **kw))
+            y = res.radiance @ LUMINANCE
+            err = np.abs(y - ref) / np.maximum(ref, 1e-12)
+            lit = ref > 1e-3 * ref.max()
+            for label, m in (("within %.1f r" % float(DISK_MAP), lit & (dc < float(DISK_MAP) * r)),
+                             ("farther", lit & (dc >= float(DISK_MAP) * r))):
+                print(f"{name}, {label}: {int(m.sum())} px, mean cut {res.cut_size[m].mean():.1f}, "
+                      f"max |rel err| {100 * err[m].max():.3f}%")
+    finally:
+        renderer.close()
 
 
 if __name__ == "__main__":
