@@ -42,7 +42,8 @@ def main():
     import test_sphere_lights as t
     from lightcuts_core import camera
     from lightcuts_core.render import Renderer, RenderSettings
-    from lightcuts_core.sphere_lights import DISK_MAP
+    from lightcuts_core import sphere_lights
+    disk_map = getattr(sphere_lights, "DISK_MAP", 1.1)
     scene = t._floor_sphere_scene()
     w, h = (int(v) for v in args.size.split("x"))
     scene = dataclasses.replace(scene, width=w, height=h).validate()
@@ -56,21 +57,29 @@ def main():
     pure = np.array([k for k in oriented
                      if np.all((light[layout.start[k]:layout.start[k] + layout.count[k]] >= first)
                                & (light[layout.start[k]:layout.start[k] + layout.count[k]] < first + count))])
-    root = pure[np.argmax(forest.intensity[pure, 1])]
+    soft_ball = getattr(forest, "soft_ball", None)
+    depth = {}                                           # the sphere's nodes by depth below its root
+    for k, level in enumerate(layout.levels):
+        depth[k] = np.intersect1d(level, pure)
+    top = min(k for k in depth if depth[k].size)
     for xy in [(0.8, 0.2), (0.95, 0.2), (0.8, 0.45), (1.05, 0.3)]:
         x = t._floor_points([xy])
+        kw = {} if soft_ball is None else dict(soft_ball=soft_ball[pure])      # (none before session 12)
         ub = upper_bound_mg("oriented", x, np.zeros(pure.size, np.int64), forest.bbox_min[pure],
-                            forest.bbox_max[pure], forest.cone_axis[pure], forest.cone_cos[pure],
-                            soft_ball=None if forest.soft_ball is None else forest.soft_ball[pure])[:, 0]
+                            forest.bbox_max[pure], forest.cone_axis[pure], forest.cone_cos[pure], **kw)[:, 0]
         li = np.arange(first, first + count)
         mg, _, _ = eval_mg("oriented", x, np.zeros(count, np.int64), scene, li)
         value = float((mg[:, 0] * scene.oriented_intensity[li, 0]).sum())
-        root_ub = float(ub[np.searchsorted(pure, root)] * forest.intensity[root, 0])
+        ratio = []
+        for k in (top + 3, top + 6):                     # sum of the bounds of one level / the light
+            nodes = depth.get(k, np.zeros(0, int))
+            ratio.append(float((ub[np.searchsorted(pure, nodes)] * forest.intensity[nodes, 0]).sum()) / value
+                         if value > 0 else float("nan"))
         d = float(np.linalg.norm(x.position[0] - c))
         print(f"floor point {xy} ({d:.3f} m from the centre, r {r:.2f}): {pure.size} nodes of the sphere's "
               f"lights; x in the box (inf) {int(np.isinf(ub).sum())}, bound 0 {int((ub == 0).sum())}, "
-              f"finite > 0 {int((np.isfinite(ub) & (ub > 0)).sum())}; the sphere's light there {value:.4g}, "
-              f"root bound / it {root_ub / value if value > 0 else float('inf'):.3g}")
+              f"finite > 0 {int((np.isfinite(ub) & (ub > 0)).sum())}; the sphere's light there {value:.4g}; "
+              f"sum of the bounds of the 8 / 64 nodes 3 / 6 levels down, over it: {ratio[0]:.3g} / {ratio[1]:.3g}")
     py, px = np.mgrid[0:scene.height, 0:scene.width]
     o, dr = camera.generate_rays(scene, px.ravel() + 0.5, py.ravel() + 0.5)
     tt = -o[:, 2] / np.minimum(dr[:, 2], -1e-9)
@@ -84,8 +93,8 @@ def main():
             y = res.radiance @ LUMINANCE
             err = np.abs(y - ref) / np.maximum(ref, 1e-12)
             lit = ref > 1e-3 * ref.max()
-            for label, m in (("within %.1f r" % float(DISK_MAP), lit & (dc < float(DISK_MAP) * r)),
-                             ("farther", lit & (dc >= float(DISK_MAP) * r))):
+            for label, m in (("within %.1f r" % float(disk_map), lit & (dc < float(disk_map) * r)),
+                             ("farther", lit & (dc >= float(disk_map) * r))):
                 print(f"{name}, {label}: {int(m.sum())} px, mean cut {res.cut_size[m].mean():.1f}, "
                       f"max |rel err| {100 * err[m].max():.3f}%")
     finally:
