@@ -242,18 +242,34 @@ def multiscatter_weight(rough, mu, fss):
     return 1 + fms * (1 - e) / e
 
 
-def fresnel(c, eta, a, b, cc, e=None):
+def fresnel(c, eta, a, b, cc, e=None, terms=(True, True, True)):
     """(R,3) F(c) = A + B (1 - c)^5 + C F_d(c, eta) - E c (1 - c)^6, clamped
-    to >= 0 (c (R,), eta (R,), a, b, cc, e (R,3))."""
+    to >= 0 (c (R,) in [0, 1], eta (R,), a, b, cc, e (R,3)). terms: whether
+    any B, C, E may be non-zero (False: that coefficient is 0 in every row,
+    e.g. a Glossy BSDF's F = A, and its term is skipped: + 0 changes no
+    value)."""
+    has_b, has_c, has_e = terms
     s = 1 - c
     s5 = s * s
     s5 *= s5
     s5 *= s
-    fd = np.clip(fresnel_dielectric(c, eta), 0, 1).astype(np.float32)
-    out = a + b * s5[:, None]
-    out += cc * fd[:, None]
-    if e is not None:
-        out -= e * (c * s5 * s)[:, None]
+    fd = np.clip(fresnel_dielectric(c, eta), 0, 1).astype(np.float32) if has_c else None
+    es = None if e is None or not has_e else c * s5 * s
+    # Column by column (R,) (broadcasting s5[:, None] over (R,3) rows makes
+    # numpy loop over rows of 3, ~3x slower), the same operations per
+    # element as out = a + b s5; out += cc fd; out -= e c s5 s.
+    out = np.empty(a.shape, np.result_type(a, b, s5), order="F")
+    for k in range(a.shape[1]):
+        if has_b:
+            o = np.multiply(b[:, k], s5, out=out[:, k])
+            o += a[:, k]
+        else:
+            o = out[:, k]
+            o[:] = a[:, k]
+        if fd is not None:
+            o += cc[:, k] * fd
+        if es is not None:
+            o -= e[:, k] * es
     return np.maximum(out, 0, out=out)
 
 

@@ -506,13 +506,42 @@ def ggx_table(points: "ShadingPoints") -> np.ndarray:
     return t
 
 
-def ggx_mg(t: np.ndarray, n: np.ndarray, wo: np.ndarray, wx, wy, wz, cos_i, a2=None) -> np.ndarray:
+def ggx_columns(points: "ShadingPoints") -> np.ndarray:
+    """(24,P) float32: ggx_table transposed, each column of the table one
+    contiguous row (cached on the batch with the table). _ggx_lobe gathers
+    a pair's values from it with np.take(axis=1): its (24,R).T is an (R,24)
+    view whose every column is contiguous, so ggx_mg's ~40 passes over
+    single columns read contiguous memory instead of one float in each
+    96-byte row (docs/PERFORMANCE.md, "Per-hit materials' cost")."""
+    return _ggx_columns(points)[0]
+
+
+def ggx_terms(points: "ShadingPoints") -> tuple:
+    """(has B, has C, has E): whether any GGX row of the batch has a
+    non-zero Fresnel coefficient B, C, E (microfacet.fresnel's terms)."""
+    return _ggx_columns(points)[1]
+
+
+def _ggx_columns(points):
+    t = ggx_table(points)
+    cached = getattr(points, "_ggx_cols", None)
+    if cached is not None and cached[0] is t:
+        return cached[1]
+    cols = np.ascontiguousarray(t.T)
+    terms = tuple(bool(cols[k:k + 3].any()) for k in (5, 8, 11))
+    points._ggx_cols = (t, (cols, terms))
+    return cols, terms
+
+
+def ggx_mg(t: np.ndarray, n: np.ndarray, wo: np.ndarray, wx, wy, wz, cos_i, a2=None,
+           terms=(True, True, True)) -> np.ndarray:
     """GGX material term (R,3) float32, the light's cosine included
     (microfacet.py): M = F(wi.h) D(h) G2 / (4 n.wo) for R pairs, t (R,16)
     their points' ggx_table rows, n, wo (R,3) (views of t's columns will
     do), (wx, wy, wz) the unit
     directions to the lights, cos_i (R,) = n.wi (0 where <= 0), a2 (R,)
-    the pairs' a2 instead of the points' (widened lobes).
+    the pairs' a2 instead of the points' (widened lobes), terms: the
+    Fresnel terms that may be non-zero (ggx_terms; microfacet.fresnel).
 
     With H = wi + wo (not normalised), cos^2 = (n.H)^2 / |H|^2 and sin^2 =
     |n x H|^2 / |H|^2 (no cancellation near the peak), so
@@ -543,7 +572,7 @@ def ggx_mg(t: np.ndarray, n: np.ndarray, wo: np.ndarray, wx, wy, wz, cos_i, a2=N
     c = (wx * hx + wy * hy + wz * hz) / np.sqrt(np.where(lit, hh, ONE))
     np.clip(c, 0, 1, out=c)
     from .microfacet import fresnel
-    f = fresnel(c, t[:, 1], t[:, 2:5], t[:, 5:8], t[:, 8:11], t[:, 11:14])
+    f = fresnel(c, t[:, 1], t[:, 2:5], t[:, 5:8], t[:, 8:11], t[:, 11:14], terms)
     # M = F D G2 / (4 n.wo)
     scalar = d * g2 * np.float32(0.25) / np.maximum(t[:, 14], GGX_MIN_COS_O)
     if t[:, 23].any():
@@ -1047,14 +1076,16 @@ def _ggx_lobe(mg, geo, points, sl, point_idx, cos_i, wx, wy, wz, diffuse_only, v
     gl = np.flatnonzero(sel)
     if not gl.size:
         return
-    t = ggx_table(points)
     rows = (gl + sl.start) if point_idx is None else np.take(point_idx, gl)
-    tr = np.take(t, rows, axis=0)
+    cols, terms = _ggx_columns(points)
+    tr = np.take(cols, rows, axis=1).T  # (the pairs' ggx_table rows, columns contiguous)
     spec = ggx_mg(tr, tr[:, 20:23], tr[:, 17:20], np.take(wx, gl), np.take(wy, gl), np.take(wz, gl),
-                  np.take(cos_i, gl))
+                  np.take(cos_i, gl), terms=terms)
     if valid is not None:
         scale_rows(spec, np.take(valid, gl))
-    mg[gl] += spec
+    for c in range(3):  # (mg[gl] += spec per channel: a column's fancy add, not rows of 3)
+        col = mg[:, c]
+        col[gl] += spec[:, c]
 
 
 def eval_mg(kind: str, points: ShadingPoints, point_idx, lights, light_idx):
