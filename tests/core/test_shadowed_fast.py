@@ -253,3 +253,31 @@ def test_fast_path_equals_general_with_normal_maps(case, kind, fraction, monkeyp
                           points.specular, points.exponent)
     m = points.mapped[pt]
     assert (fast[0][m] < shading._eval_mg_fast(kind, plain, pt, lights, light)[0][m]).any()
+
+
+@pytest.mark.parametrize("kind", ["omni", "oriented"])
+@pytest.mark.parametrize("fresnel", ["all", "constant", "no dielectric"])
+def test_fast_path_equals_general_with_ggx(kind, fresnel):
+    """GGX points (dielectric, metal, F82-tinted and constant Fresnel): the
+    fast path (shading._ggx_lobe: the rows gathered from the column-major
+    ggx_columns, Fresnel terms the batch lacks skipped) == the general one
+    (row gathers, every term) bit for bit; ggx_terms names the batch's terms."""
+    from test_microfacet import ggx_points
+    rng = np.random.default_rng(7)
+    points = ggx_points(rng, 400)
+    if fresnel != "all":
+        ggx = points.ggx.copy()
+        ggx[:, 5:8] = 0 if fresnel == "constant" else ggx[:, 5:8]
+        ggx[:, 8:11] = 0
+        ggx[:, 11:14] = 0 if fresnel == "constant" else ggx[:, 11:14]
+        points = ShadingPoints(points.position, points.normal, points.geo_normal, points.wo, points.diffuse,
+                               points.specular, points.exponent, ggx=ggx)
+    expected = {"all": (True, True, True), "constant": (False, False, False), "no dielectric": (True, False, True)}
+    assert shading.ggx_terms(points) == expected[fresnel]
+    lights = random_lights(rng, points)
+    r = 20000
+    pt = rng.integers(0, len(points), r).astype(np.int32)
+    light = rng.integers(0, 200, r).astype(np.int32)
+    fast = shading._eval_mg_fast(kind, points, pt, lights, light)
+    assert_same_bits(fast, shading._eval_mg_general(kind, points, pt, lights, light))
+    assert (fast[0][points.ggx_lobe[pt]] > 0).mean() > 0.2  # (the lobe is evaluated, not all 0)
