@@ -25,6 +25,18 @@ F_d(c, eta) that Lightcuts shades and the glossy rays sample (its Fresnel
 coefficient C = W x the reflection colour, shader_nodes.add_ggx); the
 refraction is sampled here (specular.py).
 
+The distribution (Cycles' Glass and Refraction BSDFs' menu): GGX (above;
+Multiscatter GGX adds W) or Beckmann (Cycles' bsdf_microfacet_beckmann_
+glass_setup / _refraction_setup): the same formulas with Beckmann's D and
+Cycles' approximate Smith Lambda (microfacet.d_beckmann, lambda_beckmann),
+h drawn from Beckmann's visible normals (microfacet.sample_beckmann_vndf,
+as Cycles' microfacet_beckmann_sample_vndf), weight Cycles' eval / pdf
+(1 - F) (1 + Lambda(wo)) / (1 + Lambda(wo) + Lambda(wt)) as for GGX (the
+value its sampler returns for those normals), no energy compensation (W =
+1: Cycles preserves energy for Multiscatter GGX only). The reflection is
+then a Beckmann lobe (shader_nodes.add_ggx's distribution). Distribution
+codes are microfacet.DIST_GGX / DIST_BECKMANN, per ray.
+
 W is Cycles' multiscatter compensation of a glass closure
 (microfacet_ggx_preserve_energy, CLOSURE_BSDF_MICROFACET_GGX_GLASS_ID),
 applied to both lobes:
@@ -47,7 +59,8 @@ import math
 
 import numpy as np
 
-from .microfacet import _grid, _lerp_index, _read_2d, fresnel_dielectric, ior_from_f0, lambda_ggx
+from .microfacet import (DIST_BECKMANN, DIST_GGX, _grid, _lerp_index, _read_2d, d_beckmann, fresnel_dielectric,
+                         ior_from_f0, lambda_beckmann, lambda_ggx)
 
 _TABLE = 16
 _E_SLICES: dict = {}      # (inverse, z index) -> (16 mu, 16 rough) E_glass
@@ -156,27 +169,60 @@ def refract(wo: np.ndarray, h: np.ndarray, eta: np.ndarray) -> tuple:
     return wt, ok
 
 
-def refraction_weight(a2, cos_o, cos_t, f) -> np.ndarray:
+def _lambda(a2, cos, dist) -> np.ndarray:
+    """(R,) Smith's Lambda of each ray's distribution (dist (R,) codes or
+    None: GGX): lambda_ggx, or Cycles' approximate lambda_beckmann."""
+    lam = lambda_ggx(a2, cos)
+    if dist is None:
+        return lam
+    b = np.asarray(dist) == DIST_BECKMANN
+    return np.where(b, lambda_beckmann(a2, cos), lam) if b.any() else lam
+
+
+def _d(a2, cos_h, dist) -> np.ndarray:
+    """(R,) D(h) of each ray's distribution (cos_h = n.h > 0, else 0): GGX
+    a2 / (pi (1 + (a2 - 1) cos_h^2)^2) or microfacet.d_beckmann."""
+    ch = np.asarray(cos_h, np.float64)
+    d = np.where(ch > 0, a2 / (math.pi * (1.0 + (a2 - 1.0) * ch * ch) ** 2), 0.0)
+    if dist is None:
+        return d
+    b = np.asarray(dist) == DIST_BECKMANN
+    return np.where(b & (ch > 0), d_beckmann(a2, ch), d) if b.any() else d
+
+
+def sample_normals(wo_local, a2, dist, u1, u2) -> np.ndarray:
+    """(R,3) float64 microfacet normals (local frame, z the normal) of the
+    views wo_local (R,3) from their distribution's visible normals (dist
+    (R,) codes or None: GGX; microfacet.sample_vndf or
+    sample_beckmann_vndf, as Cycles samples its glass closures)."""
+    from .microfacet import sample_lobe, sample_vndf
+    a2 = np.asarray(a2, np.float64)
+    if dist is None:
+        return sample_vndf(wo_local, np.sqrt(a2), u1, u2)
+    return sample_lobe(wo_local, a2, np.where(np.asarray(dist) == DIST_BECKMANN, DIST_BECKMANN, DIST_GGX), u1, u2)
+
+
+def refraction_weight(a2, cos_o, cos_t, f, dist=None) -> np.ndarray:
     """(R,) the weight eval / pdf of a refraction through a VNDF-sampled
     microfacet, both glass lobes summed: (1 - F) G2 / G1(wo) =
     (1 - F) (1 + Lambda(wo)) / (1 + Lambda(wo) + Lambda(wt)); a2 (R,),
     cos_o = n.wo > 0, cos_t = n.wt (< 0 for a refraction, else weight 0),
-    f (R,) F_d(wo.h, eta)."""
+    f (R,) F_d(wo.h, eta); dist (R,) the distribution codes (None: GGX;
+    Beckmann: Cycles' approximate Lambda, the module docstring)."""
     a2 = np.asarray(a2, np.float64)
     ok = np.asarray(cos_t) < 0
-    lam_o = lambda_ggx(a2, np.asarray(cos_o, np.float64))
-    lam_t = lambda_ggx(a2, np.where(ok, cos_t, 1.0).astype(np.float64))
+    lam_o = _lambda(a2, np.asarray(cos_o, np.float64), dist)
+    lam_t = _lambda(a2, np.where(ok, cos_t, 1.0).astype(np.float64), dist)
     return np.where(ok, (1 - np.asarray(f, np.float64)) * (1 + lam_o) / (1 + lam_o + lam_t), 0.0)
 
 
-def refraction_pdf(a2, cos_o, cos_h, c_o, c_t, eta, f) -> np.ndarray:
+def refraction_pdf(a2, cos_o, cos_h, c_o, c_t, eta, f, dist=None) -> np.ndarray:
     """(R,) Cycles' pdf of a glass closure's refraction direction (its
     mixture pdf for Filter Glossy's min_ray_pdf; reflect_pdf = F):
     pdf = (1 - F) D(h) |c_o c_t| / (n.wo (c_t + c_o / eta)^2 (1 + Lambda(wo))),
-    c_o = wo.h, c_t = wt.h."""
+    c_o = wo.h, c_t = wt.h; D and Lambda of dist (R,) (None: GGX)."""
     a2 = np.asarray(a2, np.float64)
-    ch = np.asarray(cos_h, np.float64)
-    d = np.where(ch > 0, a2 / (math.pi * (1.0 + (a2 - 1.0) * ch * ch) ** 2), 0.0)
+    d = _d(a2, cos_h, dist)
     co = np.maximum(np.asarray(cos_o, np.float64), 1e-7)
     den = np.maximum((c_t + c_o / eta) ** 2, 1e-30)
-    return (1 - f) * d * np.abs(c_o * c_t) / (co * den * (1 + lambda_ggx(a2, co)))
+    return (1 - f) * d * np.abs(c_o * c_t) / (co * den * (1 + _lambda(a2, co, dist)))

@@ -195,13 +195,16 @@ class Bundle:
     # (a tinted generalized Schlick Fresnel, add_rough_dielectric; negative
     # for a tint below 1)
     transmission_reflection_constant: np.ndarray
+    # (P,) the part of trough_w of Beckmann interfaces (the rest GGX; resolve
+    # gives the point's rough refraction the distribution of the larger part)
+    trough_beckmann_w: np.ndarray
 
     @staticmethod
     def zeros(n: int) -> "Bundle":
         z3 = lambda: np.zeros((n, 3), np.float32)  # noqa: E731
         z1 = lambda: np.zeros(n, np.float32)  # noqa: E731
         return Bundle(z3(), z3(), z3(), z3(), z3(), z3(), z1(), z1(), z1(), z1(), z3(), z3(), z3(), z3(), z3(),
-                      z1(), z1(), z3(), z1(), z1(), z1(), z1(), z1(), z3())
+                      z1(), z1(), z3(), z1(), z1(), z1(), z1(), z1(), z3(), z1())
 
     def scaled(self, w: np.ndarray) -> "Bundle":
         w = np.asarray(w, np.float32)
@@ -248,7 +251,7 @@ class Bundle:
         self.normal_sum = self.normal_sum + np.maximum(colour @ LUMINANCE, 0)[:, None] * normal
 
     def add_rough_dielectric(self, ctx, refraction, reflection, ior, roughness, normal, multiscatter=True,
-                             fss=None, fresnel=True, fresnel_scale=None) -> None:
+                             fss=None, fresnel=True, fresnel_scale=None, distribution=microfacet.DIST_GGX) -> None:
         """A rough dielectric interface (dielectric.py) of refraction and
         reflection colours (P,3), index ior (P,), roughness (P,): points
         of roughness <= surface.MIRROR_ROUGHNESS are a smooth interface
@@ -265,7 +268,10 @@ class Bundle:
         _principled): the refraction (smooth and rough) times k, the
         reflection's Fresnel (1 - k) + k F_d: the rough one's GGX columns A,
         C, the smooth one's reflection (1 - k) + reflection k F_d
-        (add_dielectric's constant and F weights)."""
+        (add_dielectric's constant and F weights). distribution
+        microfacet.DIST_GGX or DIST_BECKMANN (Cycles' Beckmann glass: the
+        reflection a Beckmann lobe, the refraction sampled from Beckmann's
+        visible normals, dielectric.py; pass multiscatter False)."""
         from . import dielectric
         from .surface import MIRROR_ROUGHNESS
         refraction = np.asarray(refraction, np.float32)
@@ -297,11 +303,13 @@ class Bundle:
         zero = np.zeros_like(refraction)
         # R = (1 - k) + k F_d: A = W (1 - k) reflection, C = W k reflection
         self.add_ggx(w * reflection * (1 - fresnel_scale), zero, w * reflection * fresnel_scale, rough, eta,
-                     normal * r1[:, None])
+                     normal * r1[:, None], distribution=distribution)
         t = w * refraction
         self.rough_transmission = self.rough_transmission + t
         lum = np.maximum(t @ LUMINANCE, 0)
         self.trough_w = self.trough_w + lum
+        if distribution == microfacet.DIST_BECKMANN:
+            self.trough_beckmann_w = self.trough_beckmann_w + lum
         self.trough_sum = self.trough_sum + lum * rough
         if not fresnel:
             self.t_free_w = self.t_free_w + lum
@@ -365,6 +373,9 @@ class Terms:
     transmission_fresnel: np.ndarray | None = None
     # (P,3) the smooth reflection's weight taking no F (surface.SurfaceSample's; None: 0)
     transmission_reflection_constant: np.ndarray | None = None
+    # (P,) int8 the rough refraction's microfacet distribution (microfacet.DIST_*;
+    # surface.SurfaceSample's; None: GGX)
+    transmission_distribution: np.ndarray | None = None
 
 
 def resolve(bundle: Bundle, shading_normal: np.ndarray) -> Terms:
@@ -404,7 +415,10 @@ def resolve(bundle: Bundle, shading_normal: np.ndarray) -> Terms:
         # multiscatter weight may exceed it)
         specular = np.where(is_ggx[:, None], (bundle.specular * cover).astype(np.float32), specular)
         exponent = np.where(is_ggx, 0, exponent).astype(np.float32)
-    rough_t = t_rough = None
+    rough_t = t_rough = t_dist = None
+    if bundle.trough_beckmann_w.max(initial=0) > 0:
+        t_dist = np.where(bundle.trough_beckmann_w > 0.5 * bundle.trough_w, microfacet.DIST_BECKMANN,
+                          microfacet.DIST_GGX).astype(np.int8)
     if bundle.rough_transmission.max(initial=0) > 0:
         # (the multiscatter weight may exceed 1: not clipped)
         rough_t = np.clip(bundle.rough_transmission * cover, 0, None).astype(np.float32)
@@ -436,6 +450,7 @@ def resolve(bundle: Bundle, shading_normal: np.ndarray) -> Terms:
         transmission_reflection_constant=(
             np.clip(bundle.transmission_reflection_constant * cover, -1, 1).astype(np.float32)
             if np.abs(bundle.transmission_reflection_constant).max(initial=0) > 0 else None),
+        transmission_distribution=t_dist,
     )
 
 
@@ -1199,7 +1214,9 @@ def _transparent(ctx, args, p):
 def _dielectric(ctx, args, p):
     """Glass (params reflect True) or Refraction BSDF (reflect False): args
     colour, ior, normal[, roughness] (Bundle.add_rough_dielectric; params
-    "multiscatter": Blender's Multiscatter GGX, default True). The
+    "multiscatter": Blender's Multiscatter GGX, default True;
+    "distribution": "BECKMANN" or "GGX" (default), Cycles' Beckmann or GGX
+    glass, dielectric.py). The
     Refraction BSDF's refraction takes no Fresnel factor (Cycles 5.0.1:
     bsdf_microfacet_ggx_refraction_setup, MicrofacetFresnel::NONE)."""
     n = ctx.n
@@ -1208,7 +1225,8 @@ def _dielectric(ctx, args, p):
     rough = _f(args[3], n) if len(args) > 3 and args[3] is not None else np.zeros(n, np.float32)
     b.add_rough_dielectric(ctx, c, c if p.get("reflect", True) else np.zeros_like(c),
                            np.maximum(_f(args[1], n), 1.0), rough, _normal_arg(ctx, args[2]),
-                           multiscatter=bool(p.get("multiscatter", True)), fresnel=bool(p.get("reflect", True)))
+                           multiscatter=bool(p.get("multiscatter", True)), fresnel=bool(p.get("reflect", True)),
+                           distribution=_DISTRIBUTIONS.get(p.get("distribution", "GGX"), microfacet.DIST_GGX))
     return b,
 
 

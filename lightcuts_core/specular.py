@@ -26,7 +26,8 @@ throughput beta, with the surface's coverage ``alpha``, into
   dielectric.py): its reflection is the point's GGX lobe (the glossy rays
   below); its refraction N = max(1, glossy_samples) rays at a path's first
   glossy or rough bounce (one later, through GLOSSY_ROULETTE), through
-  microfacets sampled from the view's visible normals, each of weight
+  microfacets sampled from the view's visible normals (GGX or Beckmann,
+  SurfaceSample.transmission_distribution), each of weight
   ``beta * alpha * rough_transmission * (1 - q F(wo.h)) G2 / G1(wo) / N``
   (_rough_refraction_rays); they see what a refraction sees (the lights'
   shapes, emission, the world: no light shades the BTDF);
@@ -660,7 +661,8 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
         if rows.size:
             r, j, w, dd, pdf = _rough_refraction_rays(
                 rows, split, path, d, n, ng, entering, surf.ior, surf.transmission_roughness, rough_t, coverage,
-                max(1, int(limits.glossy_samples)), getattr(surf, "transmission_fresnel", None))
+                max(1, int(limits.glossy_samples)), getattr(surf, "transmission_fresnel", None),
+                getattr(surf, "transmission_distribution", None))
             add(r, w, dd, (g[r], tr[r] + 1, tp[r], b[r] + 1),
                 (tr[r] + 1 <= limits.transmission) & (b[r] + 1 <= limits.max_bounces), False, AREA_TRANSMISSION,
                 _PATH_ROUGH + j.astype(np.uint64), ray_split=np.ones(r.size, bool), ray_pdf=pdf)
@@ -851,7 +853,7 @@ def _glossy_rays(rows, split, path, d, n, ng, ggx, coverage, n_samples, others=N
 
 
 def _rough_refraction_rays(rows, split, path, d, n, ng, entering, ior, roughness, colour, coverage, n_samples,
-                           fresnel=None):
+                           fresnel=None, distribution=None):
     """Refraction rays of the hits ``rows`` through their rough dielectric
     interfaces (dielectric.py): N = n_samples each where the path has not
     split yet (split (H,) bool), else one through the Russian roulette
@@ -862,17 +864,19 @@ def _rough_refraction_rays(rows, split, path, d, n, ng, entering, ior, roughness
     (H,3) beta alpha; path (H,) uint64 the path ids; fresnel (H,) q the
     part of the weight taking the Fresnel transmittance (surface.py; None:
     1): F below stands for q F (q = 0, the Refraction BSDF: weight G2 /
-    G1(wo), lobe pdf 1, as Cycles' refraction-only closure).
+    G1(wo), lobe pdf 1, as Cycles' refraction-only closure); distribution
+    (H,) int8 the interfaces' microfacet distributions (surface.SurfaceSample.
+    transmission_distribution; None: GGX).
 
-    Per ray: h from the view's visible normals (microfacet.sample_vndf,
-    stratified as the glossy rays, their own ids), wt its refraction, weight
+    Per ray: h from the view's visible normals (dielectric.sample_normals:
+    GGX or Beckmann, stratified as the glossy rays, their own ids), wt its refraction, weight
     coverage colour (1 - F(wo.h)) G2 / G1(wo) / N (dielectric.refraction_
     weight); dropped where wt is not below both normals or at total
     internal reflection (the reflection lobe takes F = 1 there). Returns
     (rows (R,), j (R,), weights (R,3), directions (R,3), pdf (R,) the
     closure's pdf of each direction, dielectric.refraction_pdf)."""
     from . import dielectric
-    from .microfacet import fresnel_dielectric, sample_vndf
+    from .microfacet import fresnel_dielectric
     from .shading import GGX_MIN_COS_O, orthonormal_basis
     out = ([], [], [], [], [])
     for later in (False, True):
@@ -890,7 +894,8 @@ def _rough_refraction_rays(rows, split, path, d, n, ng, entering, ior, roughness
         cos_o = (wo * nn).sum(1)
         local = np.stack([(wo * t).sum(1), (wo * bt).sum(1), np.maximum(cos_o, 1e-7)], axis=1)
         a2 = np.maximum(roughness[r].astype(np.float64) ** 4, 1e-12)
-        h = sample_vndf(local, np.sqrt(a2), u1, u2)
+        dist = None if distribution is None else distribution[r]
+        h = dielectric.sample_normals(local, a2, dist, u1, u2)
         hw = h[:, :1] * t + h[:, 1:2] * bt + h[:, 2:3] * nn
         eta = np.where(entering[r], ior[r].astype(np.float64), 1.0 / np.maximum(ior[r].astype(np.float64), 1e-6))
         wt, ok = dielectric.refract(wo, hw, eta)
@@ -899,8 +904,8 @@ def _rough_refraction_rays(rows, split, path, d, n, ng, entering, ior, roughness
         if fresnel is not None:
             f = f * fresnel[r].astype(np.float64)                # q F (the docstring)
         cos_t = (wt * nn).sum(1)
-        w = dielectric.refraction_weight(a2, cos_o, cos_t, f)
-        pdf = dielectric.refraction_pdf(a2, cos_o, h[:, 2], c_o, (wt * hw).sum(1), eta, f)
+        w = dielectric.refraction_weight(a2, cos_o, cos_t, f, dist)
+        pdf = dielectric.refraction_pdf(a2, cos_o, h[:, 2], c_o, (wt * hw).sum(1), eta, f, dist)
         w3 = colour[r].astype(np.float64) * w[:, None]
         ok &= (cos_o >= GGX_MIN_COS_O) & (cos_t < 0) & ((wt * ng[r]).sum(1) < 0) & (w > 0)
         if later:   # (Russian roulette, GLOSSY_ROULETTE)

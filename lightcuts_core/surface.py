@@ -58,6 +58,11 @@ Per hit point (``SurfaceSample``, structure of arrays, P points):
   rays through VNDF-sampled microfacets (specular.py), its index ``ior``;
   its reflection is the point's GGX lobe (``ggx``, Fresnel F_d(c, eta)),
   lit by Lightcuts as the other glossy lobes.
+- ``transmission_distribution (P,)`` int8 (None: GGX): the rough
+  interface's microfacet distribution, microfacet.DIST_GGX or
+  DIST_BECKMANN (Cycles' Beckmann glass: D, Smith Lambda and the visible
+  normals its refraction rays are sampled from, dielectric.py; its
+  reflection the ``ggx`` row's Beckmann lobe).
 
 ``RENDERED_TERMS`` names the terms beyond the diffuse and Phong lobes that
 the renderer honours; the add-on warns when a material uses one that is not
@@ -136,6 +141,7 @@ class SurfaceSample:
     transmission_roughness: np.ndarray | None = None  # (P,)
     transmission_fresnel: np.ndarray | None = None    # (P,) (the module docstring); None: 1
     transmission_reflection_constant: np.ndarray | None = None   # (P,3) (the module docstring); None: 0
+    transmission_distribution: np.ndarray | None = None  # (P,) int8 (the module docstring); None: GGX
 
     def __len__(self) -> int:
         return int(self.alpha.shape[0])
@@ -320,6 +326,10 @@ def evaluate_surface(scene, hit: SurfaceHit) -> SurfaceSample:
                 sample.transmission_roughness = np.zeros(len(hit), np.float32)
             sample.rough_transmission[rows] = terms.rough_transmission
             sample.transmission_roughness[rows] = terms.transmission_roughness
+        if terms.transmission_distribution is not None:
+            if sample.transmission_distribution is None:
+                sample.transmission_distribution = np.zeros(len(hit), np.int8)
+            sample.transmission_distribution[rows] = terms.transmission_distribution
     return near_specular_to_mirror(_blurred(sample, hit), direction=hit.direction)
 
 

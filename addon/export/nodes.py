@@ -393,18 +393,23 @@ class ProgramBuilder:
         return self.emit("transparent", [self.input(node, "Color", 'vector')])
 
     def _dielectric(self, node, reflect):
-        # rough glass (lightcuts_core/dielectric.py): Multiscatter GGX or
-        # GGX as the node's distribution (Beckmann renders as GGX, named)
+        # rough glass (lightcuts_core/dielectric.py): Multiscatter GGX, GGX
+        # or Beckmann as the node's distribution (Cycles 5.0.1 svm/closure.h:
+        # bsdf_microfacet_beckmann_glass_setup / _refraction_setup, no energy
+        # preservation but for Multiscatter GGX); another renders as GGX, named
         from lightcuts_core.surface import MIRROR_ROUGHNESS
         r = node.inputs.get("Roughness")
         rough = r is not None and (r.is_linked or r.default_value > MIRROR_ROUGHNESS)
         dist = getattr(node, "distribution", "MULTI_GGX")
-        if rough and dist not in ("MULTI_GGX", "GGX"):
+        if rough and dist not in ("MULTI_GGX", "GGX", "BECKMANN"):
             self.problems.append(f"distribution '{dist}' of {node.name} is not supported (rendered as "
                                  "single-scattering GGX of its roughness)")
+        params = {"reflect": reflect, "multiscatter": dist == "MULTI_GGX"}
+        if dist == "BECKMANN":
+            params["distribution"] = "BECKMANN"
         return self.emit("dielectric", [self.input(node, "Color", 'vector'), self.input(node, "IOR", 'float'),
                                         self._normal_in(node), self.input(node, "Roughness", 'float')],
-                         {"reflect": reflect, "multiscatter": dist == "MULTI_GGX"}, varying=rough)
+                         params, varying=rough)
 
     def _n_ShaderNodeBsdfGlass(self, node, sock, name, feeds):
         return self._dielectric(node, True)

@@ -48,6 +48,9 @@ Kinds:
 - ``rough_refraction_pane``: rough_glass_pane's pane as a Refraction BSDF
   of roughness 0.3 (GGX; no reflection, no Fresnel: Cycles' refraction-only
   closure, no energy compensation).
+- ``beckmann_glass_pane``: rough_glass_pane's pane with the Beckmann
+  distribution (Cycles' Beckmann glass: Beckmann D and Smith G, no
+  multiscatter compensation).
 - ``rough_glass_backlit``: rough_glass_pane with a point lamp between the
   pane and the wall: the pane glows with the light that reaches its far
   face through the BTDF (Cycles' next-event estimation inside the glass).
@@ -66,7 +69,8 @@ from tools.bench.cycles_reference import cycles_settings as _cycles_settings
 
 KINDS = ("glass_sphere", "glass_pane", "mirror", "metal", "leaf", "screen", "glossy_sky", "leaf_texture",
          "sphere_mirror", "glossy_env", "sun_mirror", "glossy_floor", "rough_glass_pane", "rough_glass_sphere",
-         "refraction_pane", "tinted_glass_pane", "rough_refraction_pane")
+         "refraction_pane", "tinted_glass_pane", "rough_refraction_pane",
+         "beckmann_glass_pane")
 # Built and measured (tools/bench/bench_rough_glass.py) but not matched by
 # test_specular_cycles: the lamp's light through the rough glass's BTDF is
 # not rendered yet (a warning says so)
@@ -238,7 +242,7 @@ def build_scene(kind: str):
         _surroundings(scene, wall_colour=(0.8, 0.25, 0.15))
         floor = _material("GlossyFloor", "ShaderNodeBsdfGlossy", Color=(0.8, 0.8, 0.8), Roughness=0.3)
         bpy.data.objects["Floor"].data.materials[0] = floor
-    elif kind in ("rough_glass_pane", "rough_glass_backlit", "rough_refraction_pane"):
+    elif kind in ("rough_glass_pane", "rough_glass_backlit", "rough_refraction_pane", "beckmann_glass_pane"):
         _surroundings(scene, checker=True)
     elif kind not in ("glossy_sky", "glossy_env", "sun_mirror"):
         _surroundings(scene)
@@ -266,6 +270,10 @@ def build_scene(kind: str):
     elif kind == "rough_refraction_pane":
         glass = _material("FrostedRefraction", "ShaderNodeBsdfRefraction", Color=(0.95, 1.0, 0.97),
                           Roughness=ROUGH_GLASS, IOR=1.5, prop_distribution="GGX")
+        _box(scene, "Pane", glass, (-1.2, -1.6, 0.2), (1.2, -1.57, 1.8))
+    elif kind == "beckmann_glass_pane":
+        glass = _material("BeckmannPane", "ShaderNodeBsdfGlass", Color=(0.95, 1.0, 0.97), Roughness=ROUGH_GLASS,
+                          IOR=1.5, prop_distribution="BECKMANN")
         _box(scene, "Pane", glass, (-1.2, -1.6, 0.2), (1.2, -1.57, 1.8))
     elif kind == "rough_glass_sphere":
         glass = _material("FrostedGlass", "ShaderNodeBsdfGlass", Color=(1.0, 1.0, 1.0), Roughness=ROUGH_GLASS,

@@ -113,7 +113,10 @@ def test_glass_refraction_and_rough_glass(addon):
     refraction of the colour times the multiscatter weight (> 1) and a GGX
     reflection lobe, no smooth terms, and a warning names what is not
     rendered of it (point-like lights through the rough refraction); a
-    rough Refraction BSDF's default Beckmann distribution is named."""
+    rough Refraction BSDF's default Beckmann distribution is rendered as
+    Cycles' Beckmann refraction (no warning naming it; its rough refraction
+    Beckmann, no multiscatter weight), a Beckmann Glass BSDF's reflection a
+    Beckmann lobe."""
     mat, nt, out = _material("Window")
     glass = _node(nt, 'ShaderNodeBsdfGlass', Color=(0.9, 0.95, 1.0, 1.0), IOR=1.33, Roughness=0.0)
     nt.links.new(glass.outputs[0], out.inputs["Surface"])
@@ -145,8 +148,20 @@ def test_glass_refraction_and_rough_glass(addon):
     np.testing.assert_allclose(info2.transmission_reflection, 0.0)
     assert info2.ior == pytest.approx(1.6)
     refr.inputs["Roughness"].default_value = 0.3
-    _, warnings = _convert(mat2)
-    assert any("'Lens'" in w and "BECKMANN" in w for w in warnings), warnings
+    assert refr.distribution == "BECKMANN"                  # (Blender's default)
+    info2, warnings = _convert(mat2)
+    assert not any("BECKMANN" in w or "not supported" in w for w in warnings), warnings
+    from lightcuts_core import microfacet as mf
+    terms = _evaluate(info2.program, 4)
+    np.testing.assert_array_equal(terms.transmission_distribution, mf.DIST_BECKMANN)
+    np.testing.assert_allclose(terms.rough_transmission, 1.0, rtol=1e-6)     # (W = 1, no Fresnel)
+    glass.distribution = "BECKMANN"
+    info, warnings = _convert(mat)
+    assert not any("BECKMANN" in w or "not supported" in w for w in warnings), warnings
+    terms = _evaluate(info.program, 4)
+    np.testing.assert_array_equal(terms.transmission_distribution, mf.DIST_BECKMANN)
+    np.testing.assert_array_equal(mf.lobe_distribution(terms.ggx), mf.DIST_BECKMANN)
+    np.testing.assert_allclose(terms.rough_transmission, [[0.9, 0.95, 1.0]] * 4, rtol=1e-6)   # (W = 1)
 
 
 def test_refraction_bsdf_takes_no_fresnel(addon):

@@ -139,3 +139,64 @@ def test_principled_glass_fresnel_takes_the_specular_tint(rough):
             # energy: reflection + refraction without the transmission tint = 1, as Cycles'
             np.testing.assert_allclose(r + t_tinted[v] * (1 - fd[:, None]) / np.sqrt([0.9, 0.6, 0.3]), 1,
                                        rtol=1e-5)
+
+
+def _btdf_moment(rough, mu, eta, dist, g, n=400):
+    """The integral over the transmitted hemisphere of Cycles' microfacet
+    BTDF eval (cosine included; bsdf_microfacet_eval of a glass closure,
+    transmission: (1 - F) D G2 eta^2 |c_i c_o| / (n.wi |eta wo + wi|^2),
+    G2 = 1 / (1 + Lambda(wi) + Lambda(wo))) times g(wo), of a view wi at
+    cosine mu, by a midpoint grid in (theta, phi)."""
+    a2 = rough ** 4
+    wi = np.array([np.sqrt(1 - mu * mu), 0, mu])
+    th = (np.arange(n) + 0.5) / n * (np.pi / 2)
+    ph = (np.arange(2 * n) + 0.5) / (2 * n) * 2 * np.pi
+    t, p = np.meshgrid(th, ph, indexing="ij")
+    wo = np.stack([np.sin(t) * np.cos(p), np.sin(t) * np.sin(p), -np.cos(t)], -1).reshape(-1, 3)
+    dom = (np.sin(t) * (np.pi / 2 / n) * (np.pi / n)).ravel()
+    h = -(eta * wo + wi)
+    h /= np.linalg.norm(h, axis=1, keepdims=True)
+    h *= np.sign(h[:, 2:3])
+    ci, co = h @ wi, (wo * h).sum(1)
+    k = len(ci)
+    dists = np.full(k, dist)
+    f = fresnel_dielectric(np.clip(ci, 0, 1), np.full(k, eta))
+    lam = dielectric._lambda(np.full(k, a2), np.full(k, mu), dists) + dielectric._lambda(
+        np.full(k, a2), np.abs(wo[:, 2]), dists)
+    common = dielectric._d(np.full(k, a2), h[:, 2], dists) / mu * eta ** 2 * np.abs(ci * co) / (
+        ((eta * wo + wi) ** 2).sum(1))
+    ev = np.where((ci > 0) & (co < 0), (1 - f) * common / (1 + lam), 0)
+    return float((ev * g(wo) * dom).sum())
+
+
+@pytest.mark.parametrize("rough, mu", [(0.3, 0.9), (0.5, 0.5), (0.6, 0.3)])
+def test_beckmann_refraction_samples_its_btdf(rough, mu):
+    """Beckmann glass (Cycles' bsdf_microfacet_beckmann_glass_setup): the
+    refraction rays through normals from Beckmann's visible normals
+    (dielectric.sample_normals), weighted by refraction_weight with Cycles'
+    approximate Lambda, average to the integral of Cycles' Beckmann BTDF
+    eval, and of its cos^8 moment (the spread), within 0.5%; GGX's normals
+    and weights (the engine before) are off the Beckmann moment by > 5% at
+    roughness >= 0.5 (19% and 33% here)."""
+    from lightcuts_core import microfacet as mf
+    eta, k = 1.5, 200_000
+    rng = np.random.default_rng(3)
+    u1, u2 = rng.random(k), rng.random(k)
+
+    def sampled(dist, g):
+        a2 = np.full(k, rough ** 4)
+        wo = np.tile([np.sqrt(1 - mu * mu), 0, mu], (k, 1))
+        dd = np.full(k, dist)
+        h = dielectric.sample_normals(wo, a2, dd, u1, u2)
+        f = np.clip(fresnel_dielectric(np.clip((wo * h).sum(1), 0, 1), np.full(k, eta)), 0, 1)
+        wt, ok = dielectric.refract(wo, h, np.full(k, eta))
+        return float((np.where(ok, dielectric.refraction_weight(a2, wo[:, 2], wt[:, 2], f, dd), 0) * g(wt)).mean())
+
+    for g in (lambda w: np.ones(len(w)), lambda w: np.abs(w[:, 2]) ** 8):
+        q = _btdf_moment(rough, mu, eta, mf.DIST_BECKMANN, g)
+        s = sampled(mf.DIST_BECKMANN, g)
+        assert abs(s / q - 1) <= 0.005, (s, q)
+    spread = lambda w: np.abs(w[:, 2]) ** 8  # noqa: E731
+    q = _btdf_moment(rough, mu, eta, mf.DIST_BECKMANN, spread)
+    if rough >= 0.5:
+        assert abs(sampled(mf.DIST_GGX, spread) / q - 1) > 0.05
