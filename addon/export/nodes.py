@@ -737,7 +737,14 @@ def build_program(material, textures: TextureTable):
                                 "of their weighted roughness")
     # ... and of different distributions into one of the distribution of
     # their largest weight (shader_nodes.resolve)
-    dists = {op.params.get("distribution", "GGX") for op in builder.ops if op.kind in ("principled", "bsdf_glossy")}
+    from lightcuts_core.surface import MIRROR_ROUGHNESS
+
+    def _rough_glass(op):   # (a rough Glass BSDF: its reflection a lobe of its distribution)
+        r = op.args[3] if len(op.args) > 3 else None
+        return op.params.get("reflect", True) and r is not None and (
+            not isinstance(r, list) or float(r[0]) > MIRROR_ROUGHNESS)
+    dists = {op.params.get("distribution", "GGX") for op in builder.ops
+             if op.kind in ("principled", "bsdf_glossy") or (op.kind == "dielectric" and _rough_glass(op))}
     if len(dists) > 1:
         builder.problems.append(f"glossy closures of distributions {', '.join(sorted(dists))} are rendered as one "
                                 "lobe of the distribution of their largest weight")

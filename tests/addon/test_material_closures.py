@@ -339,6 +339,20 @@ def test_two_glossy_distributions_warn(addon):
         # Fac 0.7: 0.7 of the weight is the second closure's
         assert mf.lobe_distribution(terms.ggx)[0] == (mf.DIST_GGX if named else mf.DIST_BECKMANN)
 
+    # a rough Beckmann Glass BSDF's reflection lobe mixed with a GGX glossy
+    # one: named; a smooth Beckmann glass (no lobe) is not
+    for rough, named in ((0.4, True), (0.0, False)):
+        mat, nt, out = _material(f"GlassAndGloss{rough}")
+        mix = _node(nt, 'ShaderNodeMixShader', Fac=0.5)
+        a = _node(nt, 'ShaderNodeBsdfGlass', Roughness=rough)
+        a.distribution = "BECKMANN"
+        b = _node(nt, 'ShaderNodeBsdfGlossy', Roughness=0.4)
+        nt.links.new(a.outputs[0], mix.inputs[1])
+        nt.links.new(b.outputs[0], mix.inputs[2])
+        nt.links.new(mix.outputs[0], out.inputs["Surface"])
+        _, warnings = _convert(mat)
+        assert any(f"'{mat.name}'" in w and "distributions" in w for w in warnings) is named, warnings
+
 
 @pytest.mark.parametrize("kind", ['ShaderNodeBsdfToon', 'ShaderNodeHoldout', 'ShaderNodeBsdfTranslucent',
                                   'ShaderNodeSubsurfaceScattering', 'ShaderNodeBsdfSheen'])
