@@ -63,9 +63,13 @@ TILES_PER_WORKER = 2    # in flight per worker: one running, one waiting in its 
 
 
 # Memory a worker needs beside its copy of the set-up: Python, numpy and
-# embreex, a tile's arrays; and Embree's BVH and mesh copy per triangle.
+# embreex, a tile's arrays; and Embree's BVH per triangle (the vertices are
+# the set-up's, read in place: raytrace._shared_mesh).
 WORKER_BASE_BYTES = 150 << 20
-BVH_BYTES_PER_TRIANGLE = 160  # (measured: 133 for 1M triangles, the process's RSS after a Tracer)
+# (measured, the process's RSS after a Tracer and its first ray: 81 B for 1M
+# random triangles, 69 B for the night city's 2.46M; 129 B and 116 B with
+# embreex's copy of the vertices, when it was 160)
+BVH_BYTES_PER_TRIANGLE = 100
 MEMORY_SHARE = 0.5  # the workers may take at most this share of the available memory
 SHARE_MEMORY = True  # the set-up's large arrays in shared memory (False: a copy per worker, by value)
 
