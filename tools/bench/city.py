@@ -37,6 +37,20 @@ pass, AOVS) at each --buffers-spp, in a Python
 of its own each; prints the process's peak RSS (VmHWM) over its RSS before
 render() and that per pixel sample.
 
+--bvh NPZ: Embree's memory per process for the city's triangles, each way
+of handing them to Embree in a Python of its own (raytrace.SHARED_VERTICES
+True: the scene's vertices read in place; False: embreex's TriangleMesh
+copy): RSS and private bytes over the process's before the Tracer, after
+its construction and after its first ray (Embree builds the BVH then), the
+CPU seconds of each, then the Embree CPU seconds of 300,000 closest-hit and
+300,000 shadow rays (random, inside the scene's box) four times; the two
+ways alternated, twice each; and
+whether the two ways' hits are equal.
+
+--keys NPZ: the grid's surface keys (visgrid_keys.surface_keys) of the
+city's triangles on a 64 x 64 x 16 grid over the scene's box: traced peak
+and time (old and new: run it from each tree).
+
 Linux only (/proc). The figures are in docs/PERFORMANCE.md, "Memory and
 scale: the night city". Each phase's own peak and the allocations alive at
 it, by site: ``python -m tools.bench.frame_memory --scene CITY.npz``.
@@ -208,6 +222,61 @@ def render_step(npz, mode, scale, error, max_cut, threads, save=None):
                                                    result.emission) if a is not None)))))
 
 
+def bvh_step(npz, shared):
+    """Embree's memory and time for the scene's triangles, one way (see --bvh)."""
+    import numpy as np
+    from lightcuts_core import raytrace
+    from lightcuts_core.scene import load_scene
+    raytrace.SHARED_VERTICES = shared
+    tv = load_scene(npz).tri_vertices
+    m0, c0 = proc_memory(), time.process_time()
+    tracer = raytrace.Tracer(tv, threads=1)
+    m1, c1 = proc_memory(), time.process_time()
+    tracer.intersect(np.zeros((1, 3), np.float32), np.float32([[0.0, 0.0, 1.0]]))
+    m2, c2 = proc_memory(), time.process_time()
+    rng = np.random.default_rng(0)
+    v = tv.reshape(-1, 3)
+    o = rng.uniform(v.min(0), v.max(0), (300_000, 3)).astype(np.float32)
+    d = rng.normal(size=(300_000, 3)).astype(np.float32)
+    embree = []
+    for _ in range(4):
+        e0 = tracer.cpu_seconds
+        hits = tracer.intersect(o, d)
+        blocked = tracer.occluded(o, d, np.full(len(o), 20.0, np.float32))
+        embree.append(tracer.cpu_seconds - e0)
+    import hashlib
+    digest = hashlib.sha256(b"".join(a.tobytes() for a in (hits.tri, hits.t, hits.u, hits.v, blocked))).hexdigest()
+    print(json.dumps(dict(step="bvh", shared=bool(shared), in_place=isinstance(tracer._mesh, tuple),
+                          triangles=int(tv.shape[0]), rss_mesh=m1["rss"] - m0["rss"], rss_built=m2["rss"] - m0["rss"],
+                          private_built=m2["private"] - m0["private"], cpu_mesh=c1 - c0, cpu_build=c2 - c1,
+                          embree_cpu=embree, hit_fraction=float((hits.tri >= 0).mean()), digest=digest)))
+
+
+def keys_step(npz):
+    """visgrid_keys.surface_keys of the scene's triangles: traced peak, time."""
+    import hashlib
+    import tracemalloc
+    import numpy as np
+    from lightcuts_core import visgrid, visgrid_keys
+    from lightcuts_core.memory import traced_peak
+    from lightcuts_core.scene import load_scene
+    tris = load_scene(npz).tri_vertices
+    v = tris.reshape(-1, 3)
+    lo, hi = v.min(0).astype(np.float64), v.max(0).astype(np.float64)
+    res = np.array([64, 64, 16], np.int64)
+    cell_size = (hi - lo) / res * 1.0001
+    occluder = np.ones(len(tris), bool)
+    ranges = visgrid._tri_cell_ranges(tris, lo, cell_size, res)
+    tracemalloc.start()
+    t0 = time.perf_counter()
+    with traced_peak() as p:
+        keys = visgrid_keys.surface_keys(tris, occluder, ranges, res)
+    t = time.perf_counter() - t0
+    tracemalloc.stop()
+    print(f"surface_keys of {len(tris):,} triangles, grid {res.tolist()}: traced peak {p.bytes / MiB:.1f} MiB, "
+          f"{t:.2f} s; keys sha256 {hashlib.sha256(keys.tobytes()).hexdigest()[:16]}")
+
+
 AOVS = ("depth", "mist", "normal", "position", "object_index", "material_index", "albedo", "denoising_normal",
         "crypto_object", "crypto_material")
 
@@ -290,7 +359,25 @@ def main(argv=None):
     parser.add_argument("--export", nargs=2, metavar=("BLEND", "NPZ"), help=argparse.SUPPRESS)
     parser.add_argument("--render", nargs=2, metavar=("NPZ", "MODE"), help=argparse.SUPPRESS)
     parser.add_argument("--save", default=None, help="with --render: write the images to this .npz")
+    parser.add_argument("--bvh", metavar="NPZ", help="Embree's memory per process, shared vertices and copy")
+    parser.add_argument("--bvh-step", nargs=2, metavar=("NPZ", "SHARED"), help=argparse.SUPPRESS)
+    parser.add_argument("--keys", metavar="NPZ", help="the grid's surface keys: traced peak and time")
     args = parser.parse_args(argv)
+    if args.keys:
+        return keys_step(args.keys)
+    if args.bvh_step:
+        return bvh_step(args.bvh_step[0], args.bvh_step[1] == "1")
+    if args.bvh:
+        rows = [_run_step(["--bvh-step", args.bvh, flag]) for flag in ("1", "0", "1", "0")]
+        for b in rows:
+            n = b["triangles"]
+            print(f"{'in place' if b['in_place'] else 'embreex copy':12s} {n:,} triangles: RSS +{_mib(b['rss_mesh'])} "
+                  f"after the mesh ({b['cpu_mesh']:.2f} CPU s), +{_mib(b['rss_built'])} after the first ray "
+                  f"({b['cpu_build']:.2f} CPU s), {b['rss_built'] / n:.0f} B per triangle, private "
+                  f"+{_mib(b['private_built'])}; 600k rays: Embree CPU "
+                  + ", ".join(f"{e:.3f}" for e in b["embree_cpu"]) + f" s; hits {b['hit_fraction']:.3f}")
+        print("hits and shadow rays equal:", len({b["digest"] for b in rows}) == 1)
+        return
     if args.export:
         return export_step(*args.export)
     if args.buffers_step:
