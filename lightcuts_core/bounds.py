@@ -612,7 +612,9 @@ def upper_bound_mg(kind: str, points: ShadingPoints, point_idx, bbox_min, bbox_m
         out[a:b] = _upper_bound_chunk(kind, points, sel, bbox_min[a:b], bbox_max[a:b], cone,
                                       any_glossy, min_d2, widen)
     if kind == "oriented" and soft_ball is not None and n_pairs:
-        rows, ub = soft_inside_bound(points, point_idx, np.asarray(soft_ball, np.float32))
+        rows, ub = soft_inside_bound(points, point_idx, np.asarray(soft_ball, np.float32),
+                                     None if cone_axis is None else np.asarray(cone_axis, np.float32),
+                                     None if cone_axis is None else np.asarray(cone_cos, np.float32))
         if rows is not None:
             out[rows] = np.maximum(out[rows], ub)
     return out
@@ -622,16 +624,26 @@ _ALL_LO = np.full((1, 3), -1, np.float32)    # the box [-1, 1]^3 of every unit d
 _ALL_HI = np.full((1, 3), 1, np.float32)
 
 
-def soft_inside_bound(points: ShadingPoints, point_idx, soft_rows) -> tuple:
-    """Points inside a Soft Falloff sphere (sphere_lights.inside_disk): a
-    pair's M*G there is f(wi) max(0, n.wi) cos_d / (4 t^2) with t >= d =
-    |x - c|, so <= M_ub / (4 d^2) (M_ub the material bound over every
-    direction: wi is a disk point's), times the spot's (soft_spot_bound). For R pairs, soft_rows (R, 14) their
-    nodes' rows of sphere_lights.node_soft_balls (the box of the spheres'
-    centres and the largest radius r): the pairs with x within r of the
-    box (possibly inside a sphere; d >= d_box, x's distance to the box)
-    and their bound (F,3) M_ub / (4 d_box^2) (inf at d_box = 0 where M_ub
-    > 0). Returns (rows (F,), bound (F,3)) or (None, None)."""
+def soft_inside_bound(points: ShadingPoints, point_idx, soft_rows, cone_axis=None, cone_cos=None) -> tuple:
+    """Points inside a Soft Falloff sphere or near it (sphere_lights.inside_disk):
+    a pair's M*G there is f(wi) max(0, n.wi) cos_d / (4 t^2), cos_d = d / t,
+    t = |y' - x| >= d = |x - c|, so <= M_ub d / (4 t_min^3) with M_ub the
+    material bound over the directions to a box holding the disk points
+    y', times the spot's (_spot_cone_bound). For R pairs, soft_rows (R, 14)
+    their nodes' rows of sphere_lights.node_soft_balls: the pairs with x
+    within the map radius of the box of the centres, and their bound (F,3)
+    (inf at d = 0 where M_ub > 0). Without the node's cone of normals, or
+    for a node of several spheres: t_min = d_box (x's distance to the box of
+    centres), y' in the box of the balls. With cone_axis (R,3), cone_cos
+    (R,) (the nodes' cones, one sphere): the node's lights n_y lie within
+    beta of the axis, so their angle theta from the pole p = (x - c) / d
+    lies in [alpha - beta, alpha + beta] (alpha = angle(axis, p)) and
+    their azimuth within asin(sin beta / sin alpha) of the axis's (alpha >
+    beta): the images y' = c + r sin(theta / 2) u lie in an annular sector
+    of radii rho in [r sin(theta_1 / 2), r sin(theta_2 / 2)], inside a ball
+    (m, R_s), and t^2 = d^2 + rho^2 >= t_min^2 = d^2 + rho_1^2: the bound
+    shrinks down the sphere's subtree. Returns (rows (F,), bound (F,3))
+    or (None, None)."""
     pos = points.position if point_idx is None else _pick(points.position, point_idx)
     lo, hi, r = soft_rows[:, 0:3], soft_rows[:, 3:6], soft_rows[:, 6]
     gap = np.maximum(np.maximum(lo - pos, pos - hi), 0)            # (R,3) x to the centres' box
@@ -641,56 +653,140 @@ def soft_inside_bound(points: ShadingPoints, point_idx, soft_rows) -> tuple:
         return None, None
     pt = rows if point_idx is None else np.take(point_idx, rows)
     f = rows.size
-    # M_ub over the directions from x to the box of the spheres' balls (it
-    # holds every disk point; the whole sphere of directions when x is in it)
     sr = np.take(soft_rows, rows, axis=0)
+    x = np.take(pos, rows, axis=0)
+    # default: y' in the box of the spheres' balls, t >= d_box (G <= 1 / (4 d_box^2))
     ball_lo = sr[:, 0:3] - sr[:, 7:8]
     ball_hi = sr[:, 3:6] + sr[:, 7:8]
+    centre = (sr[:, 0:3].astype(np.float64) + sr[:, 3:6]) * 0.5
+    radius = sr[:, 7].astype(np.float64) + np.abs(sr[:, 3:6] - sr[:, 0:3]).max(axis=1)
+    d2 = np.take(d2, rows).astype(np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        g = np.where(d2 > 0, 0.25 / d2, np.inf)                  # 1 / (4 d^2)
+    if cone_axis is not None:
+        one = np.flatnonzero(sr[:, 8] >= 0)
+        if one.size:
+            sec = _disk_sector(x[one], sr[one], np.take(cone_axis, rows, axis=0)[one],
+                               np.take(cone_cos, rows)[one])
+            if sec is not None:
+                k, m, rs, gk = sec
+                sel = one[k]
+                ball_lo[sel] = (m - rs[:, None]).astype(np.float32)
+                ball_hi[sel] = (m + rs[:, None]).astype(np.float32)
+                centre[sel], radius[sel] = m, rs
+                g[sel] = np.minimum(g[sel], gk)
     mat = np.empty((f, 3), np.float32)
     any_glossy = bool(points.glossy.any())
     for a in range(0, f, CHUNK):
         b = min(a + CHUNK, f)
         mat[a:b] = _upper_bound_chunk("material", points, pt[a:b], ball_lo[a:b], ball_hi[a:b], None, any_glossy)
-    d2 = np.take(d2, rows)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        g = np.where(d2 > 0, np.float32(0.25) / d2, np.float32(np.inf)) * BOUND_INFLATE   # 1 / (4 d^2)
-        g *= soft_spot_bound(np.take(pos, rows, axis=0), np.take(soft_rows, rows, axis=0))
-        out = mat * g[:, None]
+    with np.errstate(invalid="ignore", over="ignore"):
+        g *= _spot_cone_bound(x, sr, centre, radius)
+        g32 = g.astype(np.float32) * BOUND_INFLATE
+        out = mat * g32[:, None]
     out[mat == 0] = 0
     return rows, out
+
+
+SECTOR_ANGLE = 1e-4       # radians added to the cone and azimuth half-angles (float32 normals and cones)
+SECTOR_REL = 1e-4         # relative to r: added to the sector's ball, taken off its inner radius
+
+
+def _disk_sector(x, sr, axis, cos_b):
+    """soft_inside_bound's sector of disk images for one-sphere nodes: x
+    (F,3), sr (F,14) node_soft_balls rows, the nodes' normal cones axis
+    (F,3), cos_b (F,). Returns (k (K,) the rows with x outside the centre
+    (d > 0), m (K,3) and R_s (K,) the ball holding the sector (float64),
+    G bound d / (4 t_min^3) (K,)) or None."""
+    x = x.astype(np.float64)
+    pad = np.abs(sr[:, 3:6] - sr[:, 0:3]).max(axis=1).astype(np.float64)
+    c = (sr[:, 0:3].astype(np.float64) + sr[:, 3:6]) * 0.5
+    r_hi = sr[:, 7].astype(np.float64) + pad
+    r_lo = np.maximum(sr[:, 7].astype(np.float64) - 2 * pad, 0)
+    v = x - c
+    d = np.sqrt(np.einsum("ij,ij->i", v, v))
+    k = np.flatnonzero(d > 2 * pad)                       # (x at the centre: the default, inf)
+    if not k.size:
+        return None
+    v, d, c, r_hi, r_lo = v[k], d[k], c[k], r_hi[k], r_lo[k]
+    p = v / d[:, None]
+    ax = axis[k].astype(np.float64)
+    ax /= np.maximum(np.linalg.norm(ax, axis=1), 1e-300)[:, None]
+    cos_a = np.clip(np.einsum("ij,ij->i", ax, p), -1, 1)
+    alpha = np.arccos(cos_a)
+    # (+ the pole's uncertainty: eval_mg's centre y - r n_y lies within pad of c)
+    beta = np.arccos(np.clip(np.asarray(cos_b, np.float64)[k], -1, 1)) + SECTOR_ANGLE \
+        + np.arcsin(np.minimum(4 * pad[k] / d, 1))
+    th1 = np.maximum(alpha - beta, 0)
+    th2 = np.minimum(alpha + beta, np.pi)
+    eps = SECTOR_REL * r_hi
+    rho1 = np.maximum(r_lo * np.sin(th1 * 0.5) - eps, 0)
+    rho2 = r_hi * np.sin(th2 * 0.5) + eps
+    # azimuth: within asin(sin beta / sin alpha) of the axis's, when the cone holds neither pole
+    part = (alpha > beta) & (alpha + beta < np.pi)
+    sin_a = np.sin(alpha)
+    dphi = np.where(part, np.arcsin(np.clip(np.sin(np.minimum(beta, np.pi / 2)) / np.maximum(sin_a, 1e-300),
+                                            0, 1)) + SECTOR_ANGLE, np.pi)
+    u0 = ax - cos_a[:, None] * p
+    nu = np.linalg.norm(u0, axis=1)
+    narrow = part & (dphi < np.pi / 2) & (nu > 1e-9)
+    u0 = u0 / np.maximum(nu, 1e-300)[:, None]
+    # the ball: centre c (full annulus) radius rho2, or m = c + rho_c u0 with
+    # R_s^2 = max over rho in {rho1, rho2} of rho^2 + rho_c^2 - 2 rho rho_c cos(dphi)
+    rc = np.where(narrow, 0.5 * (rho1 + rho2), 0)
+    cd = np.cos(np.minimum(dphi, np.pi / 2))
+    rs2 = np.maximum(rho1 * rho1 + rc * rc - 2 * rho1 * rc * cd, rho2 * rho2 + rc * rc - 2 * rho2 * rc * cd)
+    rs = np.where(narrow, np.sqrt(rs2), rho2) + eps
+    m = c + rc[:, None] * u0
+    # cos_d / (4 t^2) = d / (4 (d^2 + rho^2)^1.5) <= at rho1, d within 2 pad of |x - c|: that
+    # function of d peaks at rho1 / sqrt(2)
+    pk = 2 * pad[k]
+    dd = np.clip(rho1 / np.sqrt(2), d - pk, d + pk)
+    t2 = dd * dd + rho1 * rho1
+    gk = dd / (4 * t2 * np.sqrt(t2))
+    return k, m, rs, gk
 
 
 SPOT_COS_EPS = 1e-5   # added to the cone cosine bound (float32 rounding of the disk point's direction)
 
 
-def soft_spot_bound(x, soft_rows) -> np.ndarray:
-    """(F,) float32 >= the spot factor of every disk pair (inside_disk) of
-    points x (F,3) with nodes whose lights belong to one spot sphere
-    (soft_rows (F,14) of sphere_lights.node_soft_balls; 1 for the other
-    rows): the disk points y' lie in the ball (c, r), so the directions x - y'
-    lie within sigma = asin(r / d) of x - c (d = |x - c| > r) and cos_axis
-    = dot(x - y', axis) / |x - y'| <= cos(max(0, theta - sigma)), theta the
-    angle of x - c from the axis (Cycles' light tree bounds a spot the same
-    way, spot_light_tree_parameters); the factor smoothstep((cos_axis -
+def _spot_cone_bound(x, sr, centre, radius) -> np.ndarray:
+    """(F,) float64 >= the spot factor of every disk pair (inside_disk) of
+    points x (F,3) with nodes whose lights belong to one spot sphere (sr
+    (F,14) node_soft_balls rows; 1 for the other rows) and whose disk
+    points y' lie in the ball (centre (F,3), radius (F,)): the directions
+    x - y' lie within sigma = asin(radius / D) of x - centre (D = |x -
+    centre| > radius), so cos_axis = dot(x - y', axis) / |x - y'| <=
+    cos(max(0, theta - sigma)), theta the angle of x - centre from the
+    axis (Cycles' light tree bounds a spot the same way,
+    spot_light_tree_parameters); the factor smoothstep((cos_axis -
     cos_half) / ((1 - cos_half) blend)) is monotone in cos_axis."""
-    out = np.ones(x.shape[0], np.float32)
-    spot = np.flatnonzero((soft_rows[:, 8] >= 0) & (soft_rows[:, 12] >= -1))
+    out = np.ones(x.shape[0])
+    spot = np.flatnonzero((sr[:, 8] >= 0) & (sr[:, 12] >= -1))
     if not spot.size:
         return out
-    sr = soft_rows[spot].astype(np.float64)
-    c = (sr[:, 0:3] + sr[:, 3:6]) * 0.5
-    rr = sr[:, 7] + np.abs(sr[:, 3:6] - sr[:, 0:3]).max(axis=1)        # (the padded ball holds the disk)
-    v = x[spot].astype(np.float64) - c
+    s = sr[spot].astype(np.float64)
+    rr = np.asarray(radius, np.float64)[spot]
+    v = x[spot].astype(np.float64) - centre[spot]
     d = np.sqrt(np.einsum("ij,ij->i", v, v))
-    cos_t = np.einsum("ij,ij->i", v, sr[:, 9:12]) / np.maximum(d, 1e-300)
+    cos_t = np.einsum("ij,ij->i", v, s[:, 9:12]) / np.maximum(d, 1e-300)
     sin_s = np.minimum(rr / np.maximum(d, 1e-300), 1)
     cos_s = np.sqrt(1 - sin_s * sin_s)
     sin_t = np.sqrt(np.maximum(1 - cos_t * cos_t, 0))
     # cos(theta - sigma) = cos_t cos_s + sin_t sin_s, 1 where theta <= sigma
     ub = np.where((cos_t >= cos_s) | (rr >= d), 1.0, cos_t * cos_s + sin_t * sin_s) + SPOT_COS_EPS
-    u = np.clip((ub - sr[:, 12]) * sr[:, 13], 0, 1)
-    out[spot] = (u * u * (3 - 2 * u)).astype(np.float32)               # smoothstep
+    u = np.clip((ub - s[:, 12]) * s[:, 13], 0, 1)
+    out[spot] = u * u * (3 - 2 * u)                                    # smoothstep
     return out
+
+
+def soft_spot_bound(x, soft_rows) -> np.ndarray:
+    """(F,) float32: _spot_cone_bound with the disk points anywhere in the
+    spheres' balls (the padded ball of the one sphere)."""
+    sr = np.asarray(soft_rows)
+    centre = (sr[:, 0:3].astype(np.float64) + sr[:, 3:6]) * 0.5
+    radius = sr[:, 7].astype(np.float64) + np.abs(sr[:, 3:6] - sr[:, 0:3]).max(axis=1)
+    return _spot_cone_bound(np.asarray(x), sr, centre, radius).astype(np.float32)
 
 
 class NodeTable:
@@ -782,7 +878,9 @@ def _error_chunk(kind, points, pt, table, nodes, any_glossy, out, min_d2=0.0, wi
         out[ii] = np.where(pos, np.float32(np.inf), np.float32(0))
     if kind == "oriented" and table.soft_ball is not None:
         # points possibly inside a Soft Falloff sphere of the node: the disk's pairs
-        rows, ub = soft_inside_bound(points, pt, np.take(table.soft_ball, nodes, axis=0))
+        cone = None if table.cone is None else np.take(table.cone, nodes, axis=0)
+        rows, ub = soft_inside_bound(points, pt, np.take(table.soft_ball, nodes, axis=0),
+                                     None if cone is None else cone[:, 6:9], None if cone is None else cone[:, 9])
         if rows is not None:
             il = np.take(node[:, 6:9], rows, axis=0)            # intensity LUMINANCE / pi
             with np.errstate(invalid="ignore"):

@@ -125,8 +125,8 @@ def test_soft_falloff_on_the_horizon_matches_cycles(addon):
     ring from 1.1 r to 1 m, where the horizon factor differs most from
     d^2/(d^2+r^2), max <= 3%. Within 1.1 r (the 34 floor pixels inside the
     sphere, black before, and those just outside, up to 85% off before:
-    the disk's points, sphere_lights.inside_disk) measured mean 0.24%, max
-    0.73%: mean <= 0.6%, max <= 1.5%. With d^2/(d^2+r^2) everywhere (the
+    the disk's points, sphere_lights.inside_disk) measured mean 0.36%, max
+    0.90%: mean <= 0.6%, max <= 1.5%. With d^2/(d^2+r^2) everywhere (the
     factor before) the ring's max is > 10%; with the sphere's rays beyond
     r / SOFT_RAY_MIN (no cut test) the p95 is > 2x the bound."""
     ref = _reference("sphere_horizon")
@@ -197,9 +197,10 @@ def test_spot_radius_with_soft_falloff_on_the_horizon_matches_cycles(addon):
     Within DISK_MAP_SPOT r = 2 r of the centre the sphere's lights stand
     for the disk's points (sphere_lights.inside_disk: the cone from each
     disk point, x's horizon clipping the disk point by point, as Cycles
-    samples it). Over the lit pixels outside 1.1 r: measured mean 0.55%,
-    bias -0.39%, p95 2.01%, ring (1.1 r - 1 m) max 7.0%; bounds mean <= 0.8%,
-    |bias| <= 1%, p95 <= 3%, ring max <= 10%. With the disk map only within
+    samples it). Over the lit pixels outside 1.1 r: measured mean 0.53%,
+    bias -0.35%, p95 1.98%, ring (1.1 r - 1 m) max 5.3% (at 2-3 r, where the
+    horizon factor stays); bounds mean <= 0.8%, |bias| <= 1%, p95 <= 3%,
+    ring max <= 8%. With the disk map only within
     1.1 r (the horizon factor times the cone from the sphere's lights' disk
     images beyond: before) mean 1.19%, bias -3.81%, p95 4.65%, ring max
     38.8% (the floor in front of the light: the horizon factor rescales the
@@ -239,7 +240,7 @@ def test_spot_radius_with_soft_falloff_on_the_horizon_matches_cycles(addon):
           f"disk map within 1.1 r only: mean {100 * before[lit].mean():.2f}%, bias {100 * before_bias:+.2f}%, p95 "
           f"{100 * np.percentile(before[lit], 95):.2f}%, ring max {100 * before[ring].max():.2f}%")
     assert err[lit].mean() <= 0.008 and p95 <= 0.03 and abs(bias) <= 0.01
-    assert err[ring].max() <= 0.10
+    assert err[ring].max() <= 0.08
     assert before[ring].max() > 0.20
     assert p95_sphere > 3 * p95
 

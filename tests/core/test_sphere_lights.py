@@ -659,6 +659,15 @@ def test_tree_bounds_hold_inside_and_near_the_soft_sphere():
     assert (mg[inside, 0] > 0).sum() > 10000 and (mg[~inside, 0] > 0).sum() > 1000
     assert np.all(ub >= mg), (mg - ub).max()
     assert np.isfinite(ub[inside & (mg[:, 0] > 0)]).mean() > 0.5     # (not merely infinite)
+    # the bound of the disk's pairs shrinks down the sphere's subtree with the nodes' cones of
+    # normals (bounds._disk_sector): at the leaves, far below the bound without the cone
+    from lightcuts_core.bounds import soft_inside_bound
+    rows, sector = soft_inside_bound(points, pt, forest.soft_ball[nodes], forest.cone_axis[nodes],
+                                     forest.cone_cos[nodes])
+    _, ball = soft_inside_bound(points, pt, forest.soft_ball[nodes])
+    assert np.all(sector <= ball)
+    at_leaf = forest.leaf[nodes[rows]] & (ball[:, 0] > 0) & np.isfinite(ball[:, 0])
+    assert np.median(sector[at_leaf, 0] / ball[at_leaf, 0]) < 0.5
     table = NodeTable(forest.bbox_min, forest.bbox_max, forest.intensity, forest.cone_axis, forest.cone_cos,
                       soft_ball=forest.soft_ball)
     err = error_bound("oriented", points, pt, table, nodes)
