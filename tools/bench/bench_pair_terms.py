@@ -11,9 +11,10 @@ then replayed alone in this process, in ns per pair:
 
     .venv/bin/python tools/bench/bench_pair_terms.py [--repeat 7] [--calls 120] [--size 160x120]
 
-The recorded calls are the first --calls of the render (one thread, the
-tiles serial). Times are thread CPU, the best of --repeat passes over the
-calls (the machine is shared: the best pass is the one least disturbed).
+The recorded calls are the first --calls of the render (one thread; which
+calls come first varies a little between runs, so compare ns per pair, not
+the pair counts). Times are thread CPU, the best of --repeat passes over
+the calls (the machine is shared: the best pass is the one least disturbed).
 """
 
 from __future__ import annotations
