@@ -23,7 +23,9 @@ weight = eval / pdf of both lobes summed), G2 / G1(wo) = (1 + Lambda(wo)) /
 (1 + Lambda(wo) + Lambda(w)). The reflection is the GGX lobe of Fresnel
 F_d(c, eta) that Lightcuts shades and the glossy rays sample (its Fresnel
 coefficient C = W x the reflection colour, shader_nodes.add_ggx); the
-refraction is sampled here (specular.py).
+refraction is sampled here (specular.py), and the same BTDF is the
+transmission lobe that Lightcuts shades with the lights behind the surface
+("The transmission lobe", below).
 
 The distribution (Cycles' Glass and Refraction BSDFs' menu): GGX (above;
 Multiscatter GGX adds W) or Beckmann (Cycles' bsdf_microfacet_beckmann_
@@ -226,3 +228,155 @@ def refraction_pdf(a2, cos_o, cos_h, c_o, c_t, eta, f, dist=None) -> np.ndarray:
     co = np.maximum(np.asarray(cos_o, np.float64), 1e-7)
     den = np.maximum((c_t + c_o / eta) ** 2, 1e-30)
     return (1 - f) * d * np.abs(c_o * c_t) / (co * den * (1 + _lambda(a2, co, dist)))
+
+
+# ---------------------------------------------------------------------------
+# The transmission lobe: the BTDF that Lightcuts shades
+# ---------------------------------------------------------------------------
+# Cycles lights a rough glass's BTDF by next-event estimation
+# (bsdf_microfacet_eval of a glass closure with the light below the
+# surface, cos_NO < 0): with eta the relative index of the hit (ior
+# entering, 1 / ior leaving), wo the view (n.wo > 0) and wi the light (n.wi
+# < 0), the generalized half vector H' = wo + eta wi (Walter et al. 2007,
+# eq. 16) and h = -sign(n.H') H' / |H'| (n.h > 0),
+#
+#     M = f_t |n.wi| = eta^2 |wi.h| |wo.h| (1 - q F_d(wo.h)) D(h) G2 / (n.wo (wo.h + eta wi.h)^2)
+#       = eta^2 |wi.H'| |wo.H'| (1 - q F_d) a2 G2 / (pi n.wo den^2),  den = a2 (n.H')^2 + |n x H'|^2
+#
+# (D = a2 |H'|^4 / (pi den^2), (wo.h + eta wi.h)^2 = |H'|^2), times the
+# refraction rays' colour (surface.SurfaceSample.rough_transmission: the
+# closure's colour and tint times its multiscatter weight W), 0 unless
+# wo.h > 0 > wi.h (wi is the refraction of wo through h; the refraction rays
+# sample exactly these pairs, dielectric.refract). The sampled refraction
+# ray's weight (1 - q F) G2 / G1(wo) is M / pdf of its direction (pdf =
+# G1(wo) (wo.h) D / n.wo x eta^2 |wi.h| / (wo.h + eta wi.h)^2), so the lobe
+# and the rays share one BTDF.
+#
+# The renderer shades it as a point of its own (transmission_points): the
+# glass point's position, its normals flipped to the far side (the lights
+# there have n.wi > 0; the shadow rays leave from that side), its view, and
+# a lobe row of distribution microfacet.DIST_GGX_TRANSMISSION with Fresnel
+# columns A = colour, C = -q colour (microfacet.fresnel: A + C F_d(c, eta) =
+# colour (1 - q F_d), evaluated at c = wo.h).
+#
+# Bound (bounds.distribution_d_bound, shading.ggx_table's K): for a
+# refraction through h, |wo.h + eta wi.h| = |cos_o' - eta cos_t'| >= |eta -
+# 1| (it decreases from the grazing or critical angle to normal incidence,
+# where it is |1 - eta|), |wi.h| |wo.h| <= 1, D <= 1 / (pi a2) and G2 <= 1 /
+# (1 + Lambda(wo)), so M <= colour K / (pi a2) with
+#     K = eta^2 / ((eta - 1)^2 n.wo (1 + Lambda(wo)))
+# over every light direction (the box trick about the far normal still
+# bounds the receiver side: 0 where no light of a node is behind the glass).
+#
+# No lobe where |eta - 1| < TRANSMISSION_MIN_ETA_GAP (a near-index-matched
+# interface: M is a near-delta, Cycles samples it as singular) or n.wo <
+# shading.GGX_MIN_COS_O: there the refraction rays keep gathering the lights
+# they see (specular.py).
+TRANSMISSION_MIN_ETA_GAP = 1e-3
+
+
+def transmission_eta(ior, entering) -> np.ndarray:
+    """(P,) float64 eta = n_t / n_i of the hits: ior where the ray enters
+    the front face, 1 / ior where it leaves."""
+    ior = np.asarray(ior, np.float64)
+    return np.where(np.asarray(entering, bool), ior, 1.0 / np.maximum(ior, 1e-6))
+
+
+def transmission_lobe_rows(points, surf, entering) -> np.ndarray:
+    """(H,) bool: the hits whose rough dielectric gets a transmission lobe
+    (a rough_transmission weight > 0 of the GGX distribution, n.wo >=
+    GGX_MIN_COS_O, |eta - 1| >= TRANSMISSION_MIN_ETA_GAP); points the hits'
+    ShadingPoints (normals faced to the view), surf their
+    surface.SurfaceSample, entering (H,) bool the rays hit the front face.
+    (Beckmann glass gets none: its rays gather the lights they see, and the
+    add-on warns.)"""
+    from .shading import GGX_MIN_COS_O
+    rough_t = getattr(surf, "rough_transmission", None)
+    if rough_t is None:
+        return np.zeros(len(points), bool)
+    cos_o = (points.normal.astype(np.float64) * points.wo.astype(np.float64)).sum(1)
+    eta = transmission_eta(surf.ior, entering)
+    rows = ((np.asarray(rough_t).max(1) > 0) & (cos_o >= GGX_MIN_COS_O)
+            & (np.abs(eta - 1) >= TRANSMISSION_MIN_ETA_GAP)
+            & (np.asarray(surf.transmission_roughness, np.float64) > 0))
+    dist = getattr(surf, "transmission_distribution", None)
+    if dist is not None:
+        rows &= np.asarray(dist) == DIST_GGX
+    return rows
+
+
+def transmission_points(points, surf, entering, rows):
+    """The transmission lobes' shading points (R,) of the hits ``rows``
+    (transmission_lobe_rows; points, surf, entering as there): position and
+    view of the hit, normal and geometric normal flipped (the far side), no
+    diffuse lobe, a lobe row [a2 = roughness^4, eta, A = colour, B = 0, C =
+    -q colour, E = 0, DIST_GGX_TRANSMISSION] and rho_s = colour (the bound of
+    its Fresnel factor, as a GGX point's). Unweighted (specular.py scales
+    them by the path's throughput)."""
+    from .microfacet import DIST_COLUMN, DIST_GGX_TRANSMISSION, GGX_COLUMNS
+    from .shading import ShadingPoints
+    rows = np.asarray(rows)
+    colour = np.clip(np.asarray(surf.rough_transmission, np.float32)[rows], 0, None)
+    q = (np.ones(rows.size, np.float32) if getattr(surf, "transmission_fresnel", None) is None
+         else np.asarray(surf.transmission_fresnel, np.float32)[rows])
+    lobe = np.zeros((rows.size, GGX_COLUMNS), np.float32)
+    lobe[:, 0] = np.maximum(np.asarray(surf.transmission_roughness, np.float64)[rows] ** 4, 1e-12)
+    lobe[:, 1] = transmission_eta(np.asarray(surf.ior)[rows], np.asarray(entering)[rows])
+    lobe[:, 2:5] = colour
+    lobe[:, 8:11] = -q[:, None] * colour
+    lobe[:, DIST_COLUMN] = DIST_GGX_TRANSMISSION
+    return ShadingPoints(points.position[rows], -points.normal[rows], -points.geo_normal[rows], points.wo[rows],
+                         np.zeros((rows.size, 3), np.float32), colour, np.zeros(rows.size, np.float32),
+                         object=None if points.object is None else points.object[rows], ggx=lobe)
+
+
+def transmission_k(eta, cos_o, lam_o) -> np.ndarray:
+    """(R,) the transmission lobe's bound factor K = eta^2 / ((eta - 1)^2
+    n.wo (1 + Lambda(wo))) (M <= colour K / (pi a2), the section's
+    comment); eta, cos_o = n.wo > 0 (of the view side), lam_o (R,)."""
+    eta = np.asarray(eta, np.float64)
+    gap = np.maximum((eta - 1) ** 2, TRANSMISSION_MIN_ETA_GAP ** 2)
+    return eta * eta / (gap * np.maximum(np.asarray(cos_o, np.float64), 1e-4) * (1 + np.asarray(lam_o, np.float64)))
+
+
+def transmission_mg(t, n, wo, wx, wy, wz, cos_i, a2=None) -> np.ndarray:
+    """(R,3) float32 M of R (transmission lobe, light) pairs (the section's
+    comment), the light's cosine included: t (R,24) their points'
+    shading.ggx_table rows (t[:, 14] = n.wo of the view side, t[:, 15] =
+    Lambda(wo)), n (R,3) the far-side normals, wo (R,3) the views, (wx, wy,
+    wz) the unit directions to the lights, cos_i (R,) = n.wi (0 where <= 0),
+    a2 (R,) the pairs' a2 instead of the points' (widened lobes)."""
+    from .microfacet import fresnel
+    from .shading import ONE, scale_rows
+    if a2 is None:
+        a2 = np.ascontiguousarray(t[:, 0])
+    eta = t[:, 1]
+    # H' = wo + eta wi
+    hx = wo[:, 0] + eta * wx
+    hy = wo[:, 1] + eta * wy
+    hz = wo[:, 2] + eta * wz
+    nx, ny, nz = n[:, 0], n[:, 1], n[:, 2]
+    nh = nx * hx + ny * hy + nz * hz
+    cx = ny * hz - nz * hy
+    cy = nz * hx - nx * hz
+    cz = nx * hy - ny * hx
+    s2 = cx * cx + cy * cy + cz * cz
+    hh = hx * hx + hy * hy + hz * hz
+    den = a2 * nh * nh + s2
+    woh = wo[:, 0] * hx + wo[:, 1] * hy + wo[:, 2] * hz          # wo.H'
+    wih = wx * hx + wy * hy + wz * hz                            # wi.H'
+    # h = -sign(n.H') H' / |H'|: wo.h > 0 > wi.h  <=>  (wo.H') (n.H') < 0 < (wi.H') (n.H')
+    lit = (cos_i > 0) & (den > 0) & (hh > 0) & (t[:, 16] > 0) & (woh * nh < 0) & (wih * nh > 0)
+    den = np.where(lit, den, ONE)
+    ci = np.where(lit, cos_i, ONE)
+    lam_i = np.float32(0.5) * (np.sqrt(1 + a2 * np.maximum(1 / (ci * ci) - 1, 0)) - 1)
+    g2 = 1 / (1 + t[:, 15] + lam_i)
+    # c = wo.h = |wo.H'| / |H'|
+    c = np.abs(woh) / np.sqrt(np.where(lit, hh, ONE))
+    np.clip(c, 0, 1, out=c)
+    f = fresnel(c, eta, t[:, 2:5], t[:, 5:8], t[:, 8:11], t[:, 11:14])
+    # M = eta^2 |wi.H'| |wo.H'| F a2 G2 / (pi n.wo den^2)
+    scalar = eta * eta * np.abs(wih) * np.abs(woh) * a2 * g2 / (
+        np.float32(np.pi) * np.maximum(t[:, 14], np.float32(1e-4)) * den * den)
+    scalar *= lit
+    return scale_rows(f.astype(np.float32), scalar.astype(np.float32))

@@ -55,6 +55,10 @@ GGX_COLUMNS = 15  # a2, eta, A (3), B (3), C (3), E (3), distribution
 # BSDF's (the functions at the end of this module).
 DIST_COLUMN = 14
 DIST_GGX, DIST_BECKMANN, DIST_ASHIKHMIN_SHIRLEY = 0, 1, 2
+# A rough dielectric's transmission lobe (dielectric.py, "The transmission
+# lobe"): a point on the far side of a glass hit whose lobe is Cycles' GGX
+# glass BTDF, lit by the lights behind the surface.
+DIST_GGX_TRANSMISSION = 3
 
 
 def fresnel_dielectric(c, eta):

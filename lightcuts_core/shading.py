@@ -471,7 +471,10 @@ def ggx_table(points: "ShadingPoints") -> np.ndarray:
     the bounds' factor K (M <= F K D_ub, bounds._glossy_lobe):
         GGX               K = 1 / (4 n.wo (1 + Lambda(wo)))
         Beckmann          K = 1 / (4 n.wo (1 + Lambda(wo) + BECKMANN_LAMBDA_MIN))
-        Ashikhmin-Shirley K = 1, Lambda 0 (bounds.ashikhmin_shirley_d_bound)"""
+        Ashikhmin-Shirley K = 1, Lambda 0 (bounds.ashikhmin_shirley_d_bound)
+        GGX transmission  K = eta^2 / ((eta - 1)^2 n.wo (1 + Lambda(wo)))
+                          (dielectric.transmission_k; its normal is the far
+                          side's: n.wo is -n.wo there)"""
     cached = getattr(points, "_ggx_t", None)
     if cached is not None and cached.shape[0] == points.normal.shape[0]:
         return cached
@@ -485,6 +488,9 @@ def ggx_table(points: "ShadingPoints") -> np.ndarray:
         t[rows, 0:14] = g[:, 0:14]
         dist = lobe_distribution(g)
         cos_o = _dot(points.normal[rows], points.wo[rows])
+        transmission = _transmission_rows(dist)
+        if transmission is not None:
+            cos_o[transmission] = -cos_o[transmission]        # (the view is on the other side)
         a2, co = g[:, 0].astype(np.float64), cos_o.astype(np.float64)
         lam = (0.5 * (np.sqrt(1 + a2 * np.maximum(1 / np.maximum(co ** 2, 1e-30) - 1, 0)) - 1))
         ok = cos_o >= GGX_MIN_COS_O
@@ -496,6 +502,9 @@ def ggx_table(points: "ShadingPoints") -> np.ndarray:
             ash = dist == DIST_ASHIKHMIN_SHIRLEY
             lam = np.where(ash, 0, lam)
             k = np.where(ash, 1, k)
+            if transmission is not None:
+                from .dielectric import transmission_k
+                k[transmission] = transmission_k(g[transmission, 1], co[transmission], lam[transmission])
         t[rows, 14] = cos_o
         t[rows, 15] = lam
         t[rows, 16] = np.where(ok, k, 0)
@@ -504,6 +513,14 @@ def ggx_table(points: "ShadingPoints") -> np.ndarray:
         t[rows, 23] = dist
     points._ggx_t = t
     return t
+
+
+def _transmission_rows(dist) -> np.ndarray | None:
+    """(K,) indices of the rows of distribution codes dist (K,) that are
+    transmission lobes (microfacet.DIST_GGX_TRANSMISSION), None if none."""
+    from .microfacet import DIST_GGX_TRANSMISSION
+    r = np.flatnonzero(np.asarray(dist) == DIST_GGX_TRANSMISSION)
+    return r if r.size else None
 
 
 def ggx_columns(points: "ShadingPoints") -> np.ndarray:
@@ -578,7 +595,15 @@ def ggx_mg(t: np.ndarray, n: np.ndarray, wo: np.ndarray, wx, wy, wz, cos_i, a2=N
     if t[:, 23].any():
         _other_distributions(scalar, t, a2, nh, s2, hh, c, ci, lit)
     scalar *= lit
-    return scale_rows(f.astype(np.float32), scalar.astype(np.float32))
+    out = scale_rows(f.astype(np.float32), scalar.astype(np.float32))
+    tr = _transmission_rows(t[:, 23]) if t[:, 23].any() else None
+    if tr is not None:
+        # transmission lobes: the glass's BTDF (dielectric.transmission_mg)
+        from .dielectric import transmission_mg
+        out[tr] = transmission_mg(np.take(t, tr, axis=0), np.take(n, tr, axis=0), np.take(wo, tr, axis=0),
+                                  np.take(wx, tr), np.take(wy, tr), np.take(wz, tr), np.take(cos_i, tr),
+                                  np.take(a2, tr))
+    return out
 
 
 def _other_distributions(scalar, t, a2, nh, s2, hh, c, cos_i, lit):

@@ -29,8 +29,13 @@ throughput beta, with the surface's coverage ``alpha``, into
   microfacets sampled from the view's visible normals (GGX or Beckmann,
   SurfaceSample.transmission_distribution), each of weight
   ``beta * alpha * rough_transmission * (1 - q F(wo.h)) G2 / G1(wo) / N``
-  (_rough_refraction_rays); they see what a refraction sees (the lights'
-  shapes, emission, the world: no light shades the BTDF);
+  (_rough_refraction_rays); the same BTDF is a transmission lobe that
+  Lightcuts shades with the lights on the far side, a weighted point of its
+  own (dielectric.transmission_points: Cycles' next-event estimation
+  through the glass), so these rays gather what a glossy ray gathers
+  (GlossyGather: emission and the world unless they are lights, no light's
+  shape); where no lobe is made (dielectric.transmission_lobe_rows: a
+  grazing view, an index near 1) they see what a refraction sees;
 - a transparent ray, ``beta * (1 - alpha)``, straight on (alpha-cut cards,
   the Transparent BSDF);
 - glossy rays (the glossy bounce, PathLimits.glossy_samples): from a GGX
@@ -109,6 +114,7 @@ import dataclasses
 
 import numpy as np
 
+from . import dielectric
 from .envmap import background_radiance
 from .microfacet import concat_lobes
 from .light_shapes import sphere_radiance, sun_radiance
@@ -492,6 +498,17 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
             primary_parts.append(np.full(sh.size, camera))
             if catcher is not None:
                 catcher_parts.append(straight[hit][sh] & catcher[hits.tri[hit][sh]])
+        entering = (tri_normal_geo[hits.tri[hit]] * dirn[hit]).sum(1) < 0
+        # Rough dielectrics' transmission lobes: points of their own on the
+        # far side, lit by the lights behind the glass (dielectric.py)
+        lit_transmission = dielectric.transmission_lobe_rows(points, surf, entering) & shade[hit] & (alpha > 0)
+        bt = np.flatnonzero(lit_transmission)
+        if bt.size:
+            point_parts.append(_scaled(dielectric.transmission_points(points, surf, entering, bt), coverage[bt]))
+            sample_parts.append(hs[bt])
+            primary_parts.append(np.zeros(bt.size, bool))
+            if catcher is not None:
+                catcher_parts.append(np.zeros(bt.size, bool))
         if catcher is not None:
             # Cycles' split at a camera (or straight) ray's catcher hit: its
             # weight average(beta) is the matte's transparency, the world
@@ -503,10 +520,9 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
                           else background_radiance(scene, dirn[hit[c]]))
                 np.add.at(catcher_background, hs[c], hb[c] * behind)
         # Continued rays.
-        entering = (tri_normal_geo[hits.tri[hit]] * dirn[hit]).sum(1) < 0
         nxt = _continue(hit, entering, points, surf, coverage, hb, dirn, limits, offset,
                         glossy, transmission, transparent, bounces, shade, straight,
-                        (sees, split, glossy_gather.any, path, min_pdf))
+                        (sees, split, glossy_gather.any, path, min_pdf), lit_transmission)
         if nxt is None:
             break
         (rows, new_beta, new_org, new_dir, counters, new_shade, new_straight, new_kind, new_sees, new_split,
@@ -569,13 +585,17 @@ def _retrace_by_kind(hits, kind_tracers: dict, org, dirn, kind, straight) -> Non
 
 
 def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverage, beta, direction, limits,
-              offset, glossy, transmission, transparent, bounces, shade, straight, gloss):
+              offset, glossy, transmission, transparent, bounces, shade, straight, gloss, lit_transmission=None):
     """The rays that continue from the hits (rows index the hits): mirror
     and dielectric reflections, glossy rays, refractions and straight-through
     rays. entering (H,) bool: the ray hit the triangle's front face (its
     geometric normal against the ray). gloss: (sees, split (R,) bool of the
     wavefront's rays, whether glossy rays beyond the limits gather anything,
-    their path ids, their min_ray_pdf (R,)). Returns None when there are none.
+    their path ids, their min_ray_pdf (R,)). lit_transmission (H,) bool or
+    None: the hits whose rough refraction is a transmission lobe the lights
+    shade (dielectric.transmission_lobe_rows): their refraction rays gather
+    no light the lights stand for (as glossy rays). Returns None when there
+    are none.
     A continued ray's min_ray_pdf is its parent's, a glossy ray's the least
     of it and its direction's pdf (mirror, glass and straight rays: Cycles'
     singular pdf 1e6 or a transparent bounce leaves it)."""
@@ -663,9 +683,11 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
                 rows, split, path, d, n, ng, entering, surf.ior, surf.transmission_roughness, rough_t, coverage,
                 max(1, int(limits.glossy_samples)), getattr(surf, "transmission_fresnel", None),
                 getattr(surf, "transmission_distribution", None))
+            # (where the lights shade the BTDF: the rays gather what a glossy ray does, GlossyGather)
             add(r, w, dd, (g[r], tr[r] + 1, tp[r], b[r] + 1),
                 (tr[r] + 1 <= limits.transmission) & (b[r] + 1 <= limits.max_bounces), False, AREA_TRANSMISSION,
-                _PATH_ROUGH + j.astype(np.uint64), ray_split=np.ones(r.size, bool), ray_pdf=pdf)
+                _PATH_ROUGH + j.astype(np.uint64), ray_split=np.ones(r.size, bool), ray_pdf=pdf,
+                ray_sees=True if lit_transmission is None else ~lit_transmission[r])
 
     # Glossy rays from GGX lobes rougher than a mirror (the module docstring).
     lobe = points.ggx_lobe

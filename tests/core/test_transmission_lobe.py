@@ -1,0 +1,266 @@
+"""A rough dielectric's transmission lobe (lightcuts_core/dielectric.py, "The
+transmission lobe"): the glass BTDF that Lightcuts shades with the lights
+behind the surface.
+
+- its M equals an independent float64 evaluation of Cycles 5.0.1's
+  bsdf_microfacet_eval for a glass closure's transmission (H = -(eta wo +
+  wi), D / cos_NI eta^2 |H.wi H.wo| / |H|^2, G2 height-correlated);
+- its integral over the far hemisphere equals the mean weight of the
+  sampled refraction rays (one BTDF shared by the lobe and the rays);
+- its bounds (bounds.upper_bound_mg / error_bound) are >= M*G of every
+  light of a node, at the refraction peak too;
+- a light behind a frosted pane is counted once: lit through the lobe, it
+  equals what the refraction rays gathered from its shape before;
+- Lightcuts at error 0 equals the exact reference with a lamp behind it.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from lightcuts_core import dielectric, microfacet
+from lightcuts_core.bounds import NodeTable, upper_bound_mg
+from lightcuts_core.shading import ShadingPoints, eval_mg, ggx_mg, ggx_table
+from test_bounds import K, lights_in_boxes, unit
+import test_microfacet
+from test_microfacet import _check, check_directional_bound, check_omni_and_oriented_bounds
+
+
+P = test_microfacet.P   # (check_omni_and_oriented_bounds and check_directional_bound draw P boxes)
+
+
+def transmission_points(rng, p, far=False):
+    """p random transmission lobes (roughness 0.07..1, eta entering 1.1-2.4
+    or leaving 1 / that, q 0 or 1, views down to grazing)."""
+    nf = unit(rng, p)                                  # the view side's normal
+    wo = unit(rng, p)
+    wo *= np.where(np.sum(wo * nf, 1) < 0, -1, 1)[:, None]
+    k = p // 20
+    wo[:k] = nf[:k]                                    # head-on
+    t = np.cross(nf[k:2 * k], unit(rng, k))
+    t /= np.linalg.norm(t, axis=1, keepdims=True)
+    wo[k:2 * k] = t + nf[k:2 * k] * rng.uniform(1e-3, 0.05, (k, 1))   # grazing
+    wo /= np.linalg.norm(wo, axis=1, keepdims=True)
+    ior = rng.uniform(1.1, 2.4, p)
+    eta = np.where(rng.random(p) < 0.5, ior, 1 / ior)
+    colour = rng.uniform(0.2, 1.5, (p, 3))
+    q = (rng.random(p) < 0.8).astype(np.float64)
+    lobe = np.zeros((p, microfacet.GGX_COLUMNS), np.float32)
+    lobe[:, 0] = rng.uniform(0.07, 1.0, p) ** 4
+    lobe[:, 1] = eta
+    lobe[:, 2:5] = colour
+    lobe[:, 8:11] = -q[:, None] * colour
+    lobe[:, microfacet.DIST_COLUMN] = microfacet.DIST_GGX_TRANSMISSION
+    position = rng.normal(size=(p, 3)) * 3
+    if far:
+        position += rng.choice([-1000, 1000], size=(p, 3)) * rng.random((p, 1))
+    pts = ShadingPoints(position, -nf, -nf, wo, np.zeros((p, 3)), colour, np.zeros(p), ggx=lobe)
+    # (test_bounds.random_boxes aims a fifth of its boxes at pts.mirror, the
+    # GGX peak: here the smooth refraction direction, the lobe's peak; the
+    # transmission bound does not read the mirror direction)
+    peak, ok = dielectric.refract(wo, nf, eta)
+    pts._mirror = np.where(ok[:, None], peak, -nf).astype(np.float32)
+    return pts
+
+
+def cycles_transmission(nf, wo, wi, a2, eta, colour, q):
+    """Cycles 5.0.1's bsdf_microfacet_eval of a GGX glass closure for a light
+    below the surface (cos_NO < 0; Cycles' wi is our view wo, its wo our
+    light wi), float64, with Walter's side conditions (the refraction
+    rays' pairs), times colour (1 - q F_d(H.wi_cycles, eta))."""
+    h = -(eta * wi + wo)
+    inv_len = 1 / np.linalg.norm(h)
+    h = h * inv_len
+    cos_ni, cos_no, cos_nh = nf @ wo, nf @ wi, nf @ h
+    if cos_nh < 0:
+        h, cos_nh = -h, -cos_nh
+    if not (h @ wo > 0 > h @ wi):
+        return np.zeros(3)
+    d = a2 / (math.pi * (1 + (a2 - 1) * cos_nh ** 2) ** 2)
+    lam = [microfacet.lambda_ggx(a2, abs(c)) for c in (cos_ni, cos_no)]
+    common = d / cos_ni * (eta * inv_len) ** 2 * abs((h @ wi) * (h @ wo))
+    f = microfacet.fresnel_dielectric(abs(h @ wo), eta)
+    return colour * (1 - q * f) * common / (1 + lam[0] + lam[1])
+
+
+def test_transmission_lobe_is_cycles_btdf():
+    rng = np.random.default_rng(7)
+    pts = transmission_points(rng, 400)
+    p = len(pts)
+    # light directions behind the surface, a third near the refraction peak
+    wi = unit(rng, p)
+    nf = -pts.normal.astype(np.float64)
+    wi *= np.where(np.sum(wi * nf, 1) > 0, -1, 1)[:, None]
+    wo = pts.wo.astype(np.float64)
+    eta = pts.ggx[:, 1].astype(np.float64)
+    peak, ok = dielectric.refract(wo, nf, eta)
+    near = (rng.random(p) < 0.33) & ok
+    wi[near] = peak[near] + 0.1 * unit(rng, int(near.sum()))
+    wi /= np.linalg.norm(wi, axis=1, keepdims=True)
+    wi = wi.astype(np.float32)
+    t = ggx_table(pts)
+    n = pts.normal
+    cos_i = np.maximum(np.sum(n * wi, 1), 0).astype(np.float32)
+    m = ggx_mg(t, n, pts.wo, wi[:, 0].copy(), wi[:, 1].copy(), wi[:, 2].copy(), cos_i)
+    q = -pts.ggx[:, 8] / pts.ggx[:, 2]
+    expect = np.array([cycles_transmission(nf[i], wo[i], wi[i].astype(np.float64), float(pts.ggx[i, 0]), eta[i],
+                                           pts.ggx[i, 2:5].astype(np.float64), q[i])
+                       if t[i, 14] >= 1e-4 else np.zeros(3) for i in range(p)])
+    assert (expect.max(1) > 0).sum() > 150
+    np.testing.assert_allclose(m, expect, rtol=2e-3, atol=1e-6 * expect.max())
+
+
+@pytest.mark.parametrize("rough, mu, eta, q", [(0.3, 0.9, 1.5, 1), (0.5, 0.3, 1 / 1.5, 1), (0.3, 0.95, 1 / 1.5, 1),
+                                               (0.7, 0.5, 1.5, 0)])
+def test_lobe_integrates_to_the_refraction_rays_weight(rough, mu, eta, q):
+    """int M dw over the far hemisphere (a 1,000 x 2,000 midpoint grid in
+    cos and azimuth) = E[(1 - q F) G2 / G1(wo)] of VNDF-sampled refractions
+    (dielectric.refraction_weight, 200,000 samples), within 0.2%."""
+    wo = np.array([math.sqrt(1 - mu * mu), 0, mu])
+    nf = np.array([0, 0, 1.0])
+    lobe = np.zeros((1, microfacet.GGX_COLUMNS), np.float32)
+    lobe[0, 0], lobe[0, 1], lobe[0, 2:5], lobe[0, 8:11] = rough ** 4, eta, 1, -q
+    lobe[0, microfacet.DIST_COLUMN] = microfacet.DIST_GGX_TRANSMISSION
+    pts = ShadingPoints(np.zeros((1, 3)), -nf[None], -nf[None], wo[None], np.zeros((1, 3)), np.ones((1, 3)),
+                        np.zeros(1), ggx=lobe)
+    n_grid = 1000
+    c, phi = np.meshgrid((np.arange(n_grid) + 0.5) / n_grid, (np.arange(2 * n_grid) + 0.5) / n_grid * math.pi,
+                         indexing="ij")
+    s = np.sqrt(1 - c * c)
+    wi = np.stack([s * np.cos(phi), s * np.sin(phi), -c], -1).reshape(-1, 3).astype(np.float32)
+    mg, _, _ = eval_mg("directional", pts, np.zeros(wi.shape[0], np.int64), dict(directional_direction=wi),
+                       np.arange(wi.shape[0]))
+    integral = mg[:, 0].astype(np.float64).sum() / n_grid * (math.pi / n_grid)
+    k = 200_000
+    rng = np.random.default_rng(1)
+    a2 = np.full(k, rough ** 4)
+    h = microfacet.sample_vndf(np.tile(wo, (k, 1)), np.sqrt(a2), rng.random(k), rng.random(k))
+    wt, ok = dielectric.refract(np.tile(wo, (k, 1)), h, np.full(k, eta))
+    f = q * np.clip(microfacet.fresnel_dielectric(np.clip(h @ wo, 0, 1), eta), 0, 1)
+    w = np.where(ok, dielectric.refraction_weight(a2, np.full(k, mu), wt[:, 2], f), 0)
+    assert integral == pytest.approx(w.mean(), rel=2e-3, abs=4 * w.std() / math.sqrt(k))
+
+
+@pytest.mark.parametrize("round_", range(2))
+def test_transmission_omni_and_oriented_bounds_are_conservative(round_):
+    rng = np.random.default_rng(900 + round_)
+    check_omni_and_oriented_bounds(rng, transmission_points(rng, P, far=round_ == 1))
+
+
+@pytest.mark.parametrize("widen", [0.0, 8 * (4 * math.pi / 4096) / (2 * math.pi)])
+def test_transmission_directional_bound_is_conservative(widen):
+    rng = np.random.default_rng(910)
+    check_directional_bound(rng, transmission_points(rng, P), widen)
+
+
+def test_transmission_bound_holds_at_the_refraction_peak():
+    """Tiny boxes 1-20 m away along the smooth refraction direction (where
+    the lobe peaks and head-on the bound is nearly reached): omni lights in
+    them stay within the bound, which is within 10x of the peak there."""
+    rng = np.random.default_rng(920)
+    pts = transmission_points(rng, P)
+    nf = -pts.normal.astype(np.float64)
+    peak, ok = dielectric.refract(pts.wo.astype(np.float64), nf, pts.ggx[:, 1].astype(np.float64))
+    keep = np.flatnonzero(ok & (ggx_table(pts)[:, 14] >= 1e-4))
+    pts = pts.take(keep)
+    peak = peak[keep]
+    p = len(pts)
+    dist = rng.uniform(1, 20, p)
+    c = pts.position.astype(np.float64) + peak * dist[:, None]
+    half = dist[:, None] * rng.choice([1e-4, 1e-2], p)[:, None]
+    bmin, bmax = (c - half).astype(np.float32), (c + half).astype(np.float32)
+    bound = upper_bound_mg("omni", pts, np.arange(p), bmin, bmax)
+    pos = lights_in_boxes(rng, bmin, bmax, K)
+    lights = dict(omni_position=pos, omni_spot_axis=np.zeros((p * K, 3), np.float32),
+                  omni_spot_cos_half=np.full(p * K, -2, np.float32), omni_spot_blend=np.zeros(p * K, np.float32))
+    intensity = rng.random((p, 3)).astype(np.float32)
+    mg, b = _check("omni", pts, bound, lights, K, intensity, NodeTable(bmin, bmax, intensity), np.arange(p))
+    head_on = np.repeat(np.sum(pts.wo * -pts.normal, 1) > 0.99, K)
+    assert np.median((mg / b)[head_on & (mg.max(1) > 0), 0]) > 0.1
+
+
+# -- in renders ----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("rough", [0.5])
+def test_rough_glass_under_sky_lights_keeps_the_worlds_energy(rough):
+    """A white rough glass plane filling the view under a uniform world 0.5
+    exported as 1,024 directional lights over the whole sphere
+    (world_as_lights): the lights below the plane shade its transmission
+    lobe, those above its reflection lobe, and the rays gather no sky (the
+    lights stand for it), so the image is the world's 0.5 within 3% (the
+    rays' sky counted again would give ~0.95; the lobe unlit, as before,
+    ~0.05: the rays saw the sky, but not the sky's lights)."""
+    from test_specular import _furnace_plane, _rough_glass_program, render
+    scene = _furnace_plane(sky_lights=True)
+    scene.mat_program = (_rough_glass_program((1, 1, 1), rough),)
+    res = render(scene.validate(), glossy_samples=4)
+    y = res.radiance.mean(-1)
+    assert y.mean() == pytest.approx(0.5, rel=0.03), y.mean()
+
+
+def _backlit_pane(lamp):
+    """test_specular's glass slab (roughness 0.3, IOR 1.5) before its
+    sunlit wall with ``lamp`` (a dict of light arrays) between them."""
+    from test_specular import _pane_scene, _rough_glass_program
+    scene = _pane_scene(1.5)
+    scene.mat_program = ("", _rough_glass_program((0.9, 1.0, 0.95), 0.3))
+    for key, value in lamp.items():
+        old = getattr(scene, key)
+        setattr(scene, key, np.concatenate([old, value]) if old is not None and len(old) else value)
+    if "area_center" in lamp:
+        scene.area_light = np.full(len(lamp["area_center"]), -1, np.int32)
+    return scene.validate()
+
+
+def test_area_light_behind_rough_glass_is_counted_once(monkeypatch):
+    """A 0.6 m square area light between the pane and the wall, facing the
+    pane, black world, no sun: the pane shows it through its BTDF. Lit by
+    Lightcuts through the transmission lobe (its shape no longer seen by the
+    refraction rays), the image's light equals what the refraction rays
+    gathered from the shape before (the lobe switched off), within 3% (the
+    rays' noise; counted both ways it would be ~2x)."""
+    from lightcuts_core.scene import AREA_GLOSSY, AREA_TRANSMISSION
+    from test_specular import render
+    n = 8
+    g = (np.arange(n) + 0.5) / n * 2 - 1
+    a, b = (x.ravel() for x in np.meshgrid(g, g))
+    centre, half, radiance = np.array([0.0, 2.0, 1.0]), 0.3, 4.0
+    samples = centre + np.stack([a * half, np.zeros_like(a), b * half], 1)
+    lamp = dict(area_center=np.float32([centre]), area_u=np.float32([[half, 0, 0]]),
+                area_v=np.float32([[0, 0, half]]), area_normal=np.float32([[0, -1, 0]]),
+                area_radiance=np.float32([[radiance] * 3]), area_disk=np.int32([0]),
+                area_visibility=np.int32([AREA_GLOSSY | AREA_TRANSMISSION]),
+                oriented_position=samples.astype(np.float32),
+                oriented_normal=np.tile(np.float32([0, -1, 0]), (n * n, 1)),
+                oriented_intensity=np.full((n * n, 3), radiance * (2 * half) ** 2 / (n * n), np.float32))
+    scene = _backlit_pane(lamp)
+    scene.directional_irradiance = np.zeros_like(scene.directional_irradiance)
+    scene = scene.validate()
+    lobe = render(scene, glossy_samples=8)
+    monkeypatch.setattr(dielectric, "transmission_lobe_rows",
+                        lambda points, surf, entering: np.zeros(len(points), bool))
+    rays = render(scene, glossy_samples=8)
+    y_lobe, y_rays = lobe.radiance.mean(-1), rays.radiance.mean(-1)
+    assert (y_lobe > 0.02 * y_lobe.max()).sum() > 100
+    assert y_lobe.sum() == pytest.approx(y_rays.sum(), rel=0.03), (y_lobe.sum(), y_rays.sum())
+    assert lobe.emission.max() == 0 < rays.emission.max()     # (the shape was what the rays saw)
+
+
+@pytest.mark.parametrize("block_cuts", [True, False])
+def test_lightcuts_at_error_zero_equals_the_reference_with_a_lamp_behind_rough_glass(block_cuts, monkeypatch):
+    """The pane with a point lamp between it and the wall: the lamp lights
+    the pane through its transmission lobes (the far face seen from inside
+    through the refraction rays: a glow), and Lightcuts at error 0 equals
+    the exact reference."""
+    from test_specular import omni, render
+    scene = _backlit_pane(omni((0.1, 1.6, 1.1), 3.0))
+    ref = render(scene, reference=True, glossy_samples=4)
+    lc = render(scene, reference=False, error=0.0, max_cut=10 ** 6, block_cuts=block_cuts,
+                visibility_grid=False, glossy_samples=4)
+    np.testing.assert_allclose(lc.radiance, ref.radiance, rtol=2e-5, atol=1e-7)
+    monkeypatch.setattr(dielectric, "transmission_lobe_rows",
+                        lambda points, surf, entering: np.zeros(len(points), bool))
+    unlit = render(scene, reference=True, glossy_samples=4)    # (the lamp's light through the BTDF missing)
+    assert ref.radiance.sum() > 1.2 * unlit.radiance.sum()
