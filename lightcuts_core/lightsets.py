@@ -11,7 +11,7 @@ object and adds to no light group):
 |---|---|---|
 | ``light_set_omni``, ``light_set_directional`` | (No,), (Nd,) int32 | the set of each light |
 | ``light_set_oriented`` | (Nr - n_vpl,) int32 | the set of each oriented light before the VPLs (VPLs: the plain set) |
-| ``light_set_flags`` | (S,) int32 | ``SET_SHADOW``: its lights cast shadows (a light's Cast Shadow); ``SET_NO_DIFFUSE`` / ``SET_NO_GLOSSY``: they light no diffuse lobe / no glossy (Phong) lobe (a light's Ray Visibility > Diffuse / Glossy off) |
+| ``light_set_flags`` | (S,) int32 | ``SET_SHADOW``: its lights cast shadows (a light's Cast Shadow); ``SET_NO_DIFFUSE`` / ``SET_NO_GLOSSY`` / ``SET_NO_TRANSMISSION``: they light no diffuse lobe / no glossy (Phong, GGX reflection) lobe / no rough glass's transmission lobe (dielectric.py) (a light's Ray Visibility > Diffuse / Glossy / Transmission off) |
 | ``light_set_group`` | (S,) int32 | its light group, an index into ``light_group_names``; -1: none |
 | ``light_set_receivers`` | (S,O) bool | the objects its lights light (light linking) |
 | ``light_set_blockers`` | (S,O) bool | the objects that block its shadow rays (shadow linking) |
@@ -39,9 +39,10 @@ reference (reference.py) and both cut refinements follow them alike and
   objects that block its set (``blockers[s] & OBJECT_SHADOW``), each distinct
   blocker set its own Embree scene built on first use (``tracer_for``); a
   set whose lights cast no shadows traces none (V = 1).
-- **Lobes**: a set with ``SET_NO_DIFFUSE`` (``SET_NO_GLOSSY``) is shaded
-  with the points' rho_d (rho_s) at 0 (shadow.shadowed_mg, on a copy of the
-  points: ``lobe_points``); the upper bounds keep both lobes (still upper
+- **Lobes**: a set with ``SET_NO_DIFFUSE`` (``SET_NO_GLOSSY``,
+  ``SET_NO_TRANSMISSION``) is shaded with the points' rho_d (rho_s of the
+  reflection lobes, of the transmission lobes) at 0 (shadow.shadowed_mg, on
+  a copy of the points: ``lobe_points``); the upper bounds keep both lobes (still upper
   bounds) and the lower bounds of its nodes are 0 (fullvisibility.py).
 - **Camera**: camera rays, and their straight continuations through alpha,
   pass through objects without ``OBJECT_CAMERA`` (specular.py); reflected
@@ -93,8 +94,8 @@ import threading
 import numpy as np
 
 SET_SHADOW = 1
-SET_NO_DIFFUSE, SET_NO_GLOSSY = 2, 4
-SET_LOBES = SET_NO_DIFFUSE | SET_NO_GLOSSY
+SET_NO_DIFFUSE, SET_NO_GLOSSY, SET_NO_TRANSMISSION = 2, 4, 8
+SET_LOBES = SET_NO_DIFFUSE | SET_NO_GLOSSY | SET_NO_TRANSMISSION
 OBJECT_CAMERA, OBJECT_SHADOW, OBJECT_HOLDOUT, OBJECT_CATCHER = 1, 2, 4, 8
 OBJECT_NO_GLOSSY, OBJECT_NO_TRANSMISSION = 16, 32
 
@@ -380,9 +381,11 @@ class LightSets:
     # -- lobes ---------------------------------------------------------------
     @staticmethod
     def lobe_points(points, lobes: int):
-        """``points`` with rho_d (SET_NO_DIFFUSE) and / or rho_s
-        (SET_NO_GLOSSY) at 0, the same positions and normals (cached on
-        ``points``, one copy per lobe combination)."""
+        """``points`` with rho_d (SET_NO_DIFFUSE) and / or rho_s at 0,
+        the same positions and normals (cached on ``points``, one copy per
+        lobe combination): SET_NO_GLOSSY the reflection lobes' (Phong,
+        GGX), SET_NO_TRANSMISSION the rough glasses' transmission lobes'
+        (microfacet.DIST_GGX_TRANSMISSION rows, dielectric.py)."""
         if not lobes:
             return points
         cache = getattr(points, "_lobe_points", None)
@@ -392,9 +395,20 @@ class LightSets:
             out = points.take(np.arange(len(points)))
             if lobes & SET_NO_DIFFUSE:
                 out.diffuse = np.zeros_like(out.diffuse)
-            if lobes & SET_NO_GLOSSY:
-                out.specular = np.zeros_like(out.specular)
-                out.ggx = None   # (GGX lobes: their Fresnel coefficients, shading.ShadingPoints.ggx)
+            if lobes & (SET_NO_GLOSSY | SET_NO_TRANSMISSION):
+                from .microfacet import DIST_GGX_TRANSMISSION, lobe_distribution
+                transmission = (np.zeros(len(out), bool) if out.ggx is None
+                                else (out.ggx[:, 0] > 0) & (lobe_distribution(out.ggx) == DIST_GGX_TRANSMISSION))
+                drop = np.zeros(len(out), bool)
+                if lobes & SET_NO_GLOSSY:
+                    drop |= ~transmission
+                if lobes & SET_NO_TRANSMISSION:
+                    drop |= transmission
+                out.specular = np.where(drop[:, None], np.float32(0), out.specular).astype(np.float32)
+                if out.ggx is not None:
+                    # (GGX lobes: their Fresnel coefficients, shading.ShadingPoints.ggx)
+                    ggx = np.where(drop[:, None], np.float32(0), out.ggx).astype(np.float32)
+                    out.ggx = ggx if (ggx[:, 0] > 0).any() else None
                 out._glossy = None
             cache[lobes] = out
         return cache[lobes]

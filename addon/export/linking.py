@@ -60,7 +60,7 @@ class Members:
 class LightKey:
     """The rules of one light: casts shadows, its light group ('' none),
     its receivers and blockers (Members, None: every object), lights the
-    diffuse and the glossy lobes."""
+    diffuse and the glossy lobes, the rough glasses' transmission lobes."""
 
     shadow: bool = True
     group: str = ""
@@ -68,6 +68,7 @@ class LightKey:
     blockers: Members | None = None
     diffuse: bool = True
     glossy: bool = True
+    transmission: bool = True
 
 
 PLAIN = LightKey()
@@ -106,7 +107,8 @@ def light_key(ob) -> LightKey:
         if linking.blocker_collection is not None:
             blockers = collection_members(linking.blocker_collection)
     return LightKey(shadow, str(getattr(ob, "lightgroup", "") or ""), receivers, blockers,
-                    bool(getattr(ob, "visible_diffuse", True)), bool(getattr(ob, "visible_glossy", True)))
+                    bool(getattr(ob, "visible_diffuse", True)), bool(getattr(ob, "visible_glossy", True)),
+                    bool(getattr(ob, "visible_transmission", True)))
 
 
 def object_flags(ob, holdout_names=frozenset(), indirect_only_names=frozenset()) -> int:
@@ -157,7 +159,8 @@ def resolve(key_list, key_index: dict, object_names, object_flags_by_name: dict,
     key_list), object_names the exported objects (O), object_flags_by_name
     name -> OBJECT_* bits, group_names the view layer's light groups. {}
     when every rule is the plain one."""
-    from lightcuts_core.lightsets import OBJECT_CAMERA, OBJECT_SHADOW, SET_NO_DIFFUSE, SET_NO_GLOSSY, SET_SHADOW
+    from lightcuts_core.lightsets import (OBJECT_CAMERA, OBJECT_SHADOW, SET_NO_DIFFUSE, SET_NO_GLOSSY,
+                                          SET_NO_TRANSMISSION, SET_SHADOW)
     names = tuple(object_names)
     groups = tuple(group_names)
     vis = np.array([object_flags_by_name.get(n, OBJECT_CAMERA | OBJECT_SHADOW) for n in names], np.int32)
@@ -171,7 +174,8 @@ def resolve(key_list, key_index: dict, object_names, object_flags_by_name: dict,
     out = {f"light_set_{kind}": to_set[np.asarray(idx, np.int64)].astype(np.int32) if len(idx)
            else np.zeros(0, np.int32) for kind, idx in key_index.items()}
     out["light_set_flags"] = np.array([(SET_SHADOW if k.shadow else 0) | (0 if k.diffuse else SET_NO_DIFFUSE)
-                                       | (0 if k.glossy else SET_NO_GLOSSY) for k in distinct], np.int32)
+                                       | (0 if k.glossy else SET_NO_GLOSSY)
+                                       | (0 if k.transmission else SET_NO_TRANSMISSION) for k in distinct], np.int32)
     out["light_set_group"] = np.array([groups.index(k.group) if k.group else -1 for k in distinct], np.int32)
     if any(k.receivers is not None for k in distinct):
         out["light_set_receivers"] = np.stack([np.ones(n_obj, bool) if k.receivers is None

@@ -164,8 +164,9 @@ def _object_settings(ob, indirect: bool, warnings, motion: bool = False):
     if is_light:
         # (area lights' shapes and point and spot lights' spheres / disks are
         # drawn for the rays their Ray Visibility names: lightcuts_core.specular,
-        # light_shapes; Transmission off hides them from refractions, and no
-        # light lights a transmission lobe in Lightcuts)
+        # light_shapes; Transmission off hides them from refractions and keeps
+        # the light off rough glasses' transmission lobes: linking.py,
+        # lightsets.SET_NO_TRANSMISSION)
         flags = _LIGHT_VISIBILITY
     else:
         flags = _GEOMETRY_VISIBILITY

@@ -264,3 +264,25 @@ def test_lightcuts_at_error_zero_equals_the_reference_with_a_lamp_behind_rough_g
                         lambda points, surf, entering: np.zeros(len(points), bool))
     unlit = render(scene, reference=True, glossy_samples=4)    # (the lamp's light through the BTDF missing)
     assert ref.radiance.sum() > 1.2 * unlit.radiance.sum()
+
+
+def test_lights_with_transmission_off_do_not_light_the_lobe(monkeypatch):
+    """Ray Visibility > Transmission off (lightsets.SET_NO_TRANSMISSION): the
+    lamp and the sun light no transmission lobe, the pane's light is that of
+    a render without the lobes (Cycles excludes the light from transmission
+    closures); Glossy off (SET_NO_GLOSSY) keeps the lobe lit."""
+    from lightcuts_core import lightsets
+    from test_specular import omni, render
+    scene = _backlit_pane(omni((0.1, 1.6, 1.1), 3.0))
+    scene.light_set_omni = np.zeros(len(scene.omni_position), np.int32)
+    scene.light_set_directional = np.zeros(len(scene.directional_direction), np.int32)
+    flagged = {}
+    for name, bit in (("transmission", lightsets.SET_NO_TRANSMISSION), ("glossy", lightsets.SET_NO_GLOSSY)):
+        scene.light_set_flags = np.int32([lightsets.SET_SHADOW | bit])
+        flagged[name] = render(scene.validate(), reference=True, glossy_samples=4).radiance
+    monkeypatch.setattr(dielectric, "transmission_lobe_rows",
+                        lambda points, surf, entering: np.zeros(len(points), bool))
+    scene.light_set_flags = np.int32([lightsets.SET_SHADOW])
+    unlit = render(scene.validate(), reference=True, glossy_samples=4).radiance
+    np.testing.assert_allclose(flagged["transmission"], unlit, rtol=1e-5, atol=1e-7)
+    assert flagged["glossy"].sum() > 1.2 * unlit.sum()
