@@ -111,12 +111,13 @@ def test_glass_refraction_and_rough_glass(addon):
     """A smooth Glass BSDF is the smooth dielectric's constants; a rough one
     (roughness 0.4) is rendered, without a warning, per point: a rough
     refraction of the colour times the multiscatter weight (> 1) and a GGX
-    reflection lobe, no smooth terms, and a warning names what is not
-    rendered of it (point-like lights through the rough refraction); a
-    rough Refraction BSDF's default Beckmann distribution is rendered as
-    Cycles' Beckmann refraction (no warning naming it; its rough refraction
-    Beckmann, no multiscatter weight), a Beckmann Glass BSDF's reflection a
-    Beckmann lobe."""
+    reflection lobe, no smooth terms (the lights behind it light its
+    transmission lobe: lightcuts_core/dielectric.py); a rough Refraction
+    BSDF's default Beckmann distribution is rendered as Cycles' Beckmann
+    refraction (its rough refraction Beckmann, no multiscatter weight), a
+    Beckmann Glass BSDF's reflection a Beckmann lobe, and for Beckmann glass
+    a warning names what is not rendered of it (point-like lights through
+    the rough refraction)."""
     mat, nt, out = _material("Window")
     glass = _node(nt, 'ShaderNodeBsdfGlass', Color=(0.9, 0.95, 1.0, 1.0), IOR=1.33, Roughness=0.0)
     nt.links.new(glass.outputs[0], out.inputs["Surface"])
@@ -130,7 +131,7 @@ def test_glass_refraction_and_rough_glass(addon):
 
     glass.inputs["Roughness"].default_value = 0.4
     info, warnings = _convert(mat)
-    assert len(warnings) == 1 and "'Window'" in warnings[0] and "point, spot and sun" in warnings[0], warnings
+    assert warnings == [], warnings
     assert info.program is not None
     terms = _evaluate(info.program, 4)
     np.testing.assert_allclose(terms.transmission, 0)
@@ -151,6 +152,8 @@ def test_glass_refraction_and_rough_glass(addon):
     assert refr.distribution == "BECKMANN"                  # (Blender's default)
     info2, warnings = _convert(mat2)
     assert not any("BECKMANN" in w or "not supported" in w for w in warnings), warnings
+    assert len(warnings) == 1 and "'Lens'" in warnings[0] and "Beckmann" in warnings[0] \
+        and "point, spot and sun" in warnings[0], warnings
     from lightcuts_core import microfacet as mf
     terms = _evaluate(info2.program, 4)
     np.testing.assert_array_equal(terms.transmission_distribution, mf.DIST_BECKMANN)
@@ -158,6 +161,7 @@ def test_glass_refraction_and_rough_glass(addon):
     glass.distribution = "BECKMANN"
     info, warnings = _convert(mat)
     assert not any("BECKMANN" in w or "not supported" in w for w in warnings), warnings
+    assert len(warnings) == 1 and "'Window'" in warnings[0] and "Beckmann" in warnings[0], warnings
     terms = _evaluate(info.program, 4)
     np.testing.assert_array_equal(terms.transmission_distribution, mf.DIST_BECKMANN)
     np.testing.assert_array_equal(mf.lobe_distribution(terms.ggx), mf.DIST_BECKMANN)
