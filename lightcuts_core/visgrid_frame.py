@@ -22,11 +22,15 @@ of every benchmark scene. Here the frame decides:
    to random lights on its side, against the opaque surfaces the grid's
    rays see; when fewer than PROBE_MIN_BLOCKED are blocked the grid could
    hardly mark anything and the pilot stops there, before shading (its
-   blocked_fraction is the probe's); it stops there too when fewer than
-   PROBE_MIN_MARKABLE of the pilot's points lie in cells from which the
-   probe finds a top node (depth <= PROBE_TOP_DEPTH) with facing rays all
-   blocked (the OBJ conference: rays blocked, but a whole top node only
-   from one cell of 65 points; its built grid removed no cut node).
+   blocked_fraction is the probe's); it stops there too when, for the
+   probed points on average, less than PROBE_MIN_MARKABLE of the lights
+   lie in top nodes (depth <= PROBE_TOP_DEPTH) whose facing probe rays
+   from the point's cell are all blocked (markable_light_share; the OBJ
+   conference: rays blocked, but whole clusters of at most 10% of the
+   lights; its built grids removed no cut node or saved less than their
+   build). The probe covers PROBE_CELLS_FACTOR times the pilot's cells
+   (the next cells of the same draw), so that its prediction depends less
+   on which 8 cells the pilot drew.
    The cached figures hold for frames of at most as many shading points
    as the pilot's frame (PilotFigures.frame_points): a larger frame (the
    final render after a low-resolution preview, whose pilot of 54-256
@@ -94,9 +98,9 @@ import numpy as np
 
 from . import cache as _cache
 from .visgrid import (CACHE_PREFIX, CACHE_TAG, VisibilityGrid, _deepest_tested, _forest_lights, _resolve_params,
-                      _tri_cache, _tri_cell_ranges, cell_counts, flat_cell_ids, grid_geometry, grid_occluders, merged,
-                      points_in_cells)
-from .visgrid_keys import CellKeys, surface_keys
+                      _tri_cache, _tri_cell_ranges, _triangles_touching, cell_counts, flat_cell_ids, grid_geometry,
+                      grid_occluders, merged, points_in_cells)
+from .visgrid_keys import CellKeys, cell_surface_keys, light_hashes, surface_keys
 
 FRAME_FORMAT = 3            # 3: one entry per scene family, keys per cell (2: per state; 1: CPU seconds)
 PILOT_KEEP_CHANGE = 0.1     # an edit changing at most this share of the lights and of the tried cells' surface keeps the pilot
@@ -106,22 +110,28 @@ PILOT_MIN_CELLS = 8
 PILOT_MAX_CELLS = 48
 MIN_BLOCKED_FRACTION = 0.05  # fewer blocked shadow rays: the grid cannot pay
 PROBE_RAYS_PER_POINT = 8    # the probe before the pilot: rays per pilot point to random lights
+PROBE_CELLS_FACTOR = 4      # the probe's cells: this many times the pilot's (the next ones of its draw)
 PROBE_MIN_BLOCKED = 0.005   # fewer of them blocked by opaque surfaces: no pilot shading
 # The probe's prediction of a mark (_probe): a (pilot cell, node of depth
 # <= PROBE_TOP_DEPTH) pair is "markable" when at least PROBE_MIN_NODE_RAYS
 # probe rays from the cell's points face the node's lights and none is
 # clear (one clear ray: the build, which marks a pair only when all its
-# rays are blocked, can hardly mark it). When fewer than
-# PROBE_MIN_MARKABLE of the pilot's points lie in cells holding a
-# markable pair, nothing is built (the OBJ conference at 320x240: 0.085,
-# one cell of 65 points, its built grid removed no cut node; the
-# partition room: 0.19 at 160x120, 0.47 at 320x240, 0.51 at 64x48, where
-# the grid pays; docs/first_render.md, session 10). Low, as a wrong skip
-# loses more (partitions: x0.5 of plain) than a wrong build (the
-# conference: ~3%); skipping only loses speed, never correctness.
+# rays are blocked, can hardly mark it). When the markable nodes hold, for
+# the probed points on average, less than PROBE_MIN_MARKABLE of the
+# lights (markable_light_share), nothing is built. The probe covers
+# PROBE_CELLS_FACTOR times the pilot's cells (the pilot's 8-15 cells alone
+# drew shares of 0.11-0.76 in the partition room, 0.003-0.09 in the OBJ
+# conference). Pilot draws 0-7 (docs/first_render.md, session 12), share
+# of lights over the probe's cells: partition room 0.23-0.49 (64x48 to
+# 320x240; the grid pays: x0.5 of plain); at 320x240 the OBJ conference
+# 0.02-0.10 (built, its pilot cells saved less than their build: up to
+# 7% of the render lost), the 4,000-light room 0.04-0.14 and the
+# area-light room 0.04-0.15 (nothing pays beyond the pilot's cells but in
+# one draw). Nearer the low side, as a wrong skip loses more (x2) than a
+# wrong build (a few %); skipping only loses speed, never correctness.
 PROBE_TOP_DEPTH = 3
 PROBE_MIN_NODE_RAYS = 2
-PROBE_MIN_MARKABLE = 0.1
+PROBE_MIN_MARKABLE = 0.17
 MAX_BATCHES = 3             # builds per render (the cost is re-counted on each)
 # What one cut node of the plain refinement costs, in shadow rays of the
 # grid's build: the pilots of the partition room, the 4,000-light room and
@@ -354,6 +364,30 @@ class _SceneKeys:
             self._tested = _Tested.of(self.scene, self.forest)
         return self._tested
 
+    def cell_surface(self, flat: np.ndarray) -> np.ndarray:
+        """(C, 2) uint64 surface keys G of the flat cells (C,): the full
+        keys' when computed, else from the triangles touching those cells
+        only (visgrid_keys.cell_surface_keys: the same values; an entry
+        without built cells, the pilot having stopped, costs its cells'
+        triangles, not the scene's: the OBJ conference 0.14 -> XXX CPU s of
+        frame grid when the probe stops)."""
+        if self._keys is not None:
+            return self._keys.cell_surface(flat)
+        lo, cell_size, res = self.geometry
+        tris = self.scene.tri_vertices
+        touching = _triangles_touching(tris, lo, cell_size, res, np.asarray(flat, np.int64))
+        return cell_surface_keys(tris, grid_occluders(self.scene), _tri_cell_ranges(tris, lo, cell_size, res),
+                                 np.asarray(res, np.int64), flat, touching)
+
+    @property
+    def light_hash(self) -> np.ndarray:
+        """(L, 2) uint64 h of each light (CellKeys.light_hash), without the
+        cells' keys when those are not computed."""
+        if self._keys is not None:
+            return self._keys.light_hash
+        layout, target, _ = _forest_lights(self.scene, self.forest)
+        return light_hashes(self.scene, self.forest, layout, target)[0]
+
     @property
     def keys(self) -> CellKeys:
         if self._keys is None:
@@ -484,7 +518,8 @@ def _reuse(data, tried, pilot, n_cells, family, scene_keys):
 
 
 def _save(path, family, state, grid, tried, pilot, scene_keys, warnings):
-    keys = scene_keys.keys
+    # (no built cell: the tried cells' surface keys alone, not the scene's)
+    keys = scene_keys if grid is None else scene_keys.keys
     arrays = dict(key=np.asarray(family), state=np.asarray(state), frame_format=np.asarray(FRAME_FORMAT),
                   cells_tried=np.asarray(tried, np.int64),
                   tried_surface=keys.cell_surface(np.asarray(tried, np.int64)),
@@ -638,9 +673,14 @@ def _pilot(scene, forest, tracer, points, geometry, cells, per_cell, shade, canc
     order = rng.permutation(cells.size)
     target = max(PILOT_MIN_POINTS, PILOT_FRACTION * len(points.position))
     n = max(int(np.searchsorted(np.cumsum(per_cell[order]), target) + 1), PILOT_MIN_CELLS)
-    pick = np.sort(cells[order[:min(n, PILOT_MAX_CELLS, cells.size)]])
-    index = points_in_cells(points.position, *geometry, pick)
-    probe, markable = _probe(scene, forest, tracer, points, index, rng, geometry)
+    n = min(n, PILOT_MAX_CELLS, cells.size)
+    pick = np.sort(cells[order[:n]])
+    # (the probe's cells: the pilot's and the next ones of the same draw, a
+    # larger sample of the frame's cells for the prediction)
+    probed = np.sort(cells[order[:min(PROBE_CELLS_FACTOR * n, cells.size)]])
+    probe_index = points_in_cells(points.position, *geometry, probed)                      # (Q_p,)
+    index = probe_index[np.isin(flat_cell_ids(points.position[probe_index], *geometry), pick)]   # (Q,)
+    probe, markable = _probe(scene, forest, tracer, points, probe_index, rng, geometry)
     if probe < PROBE_MIN_BLOCKED or markable < PROBE_MIN_MARKABLE:
         # (nothing opaque between the pilot's points and the lights: no
         # mark is possible, the plain pilot would count 0 blocked rays; or
@@ -760,10 +800,11 @@ def _probe(scene, forest, tracer, points, index, rng, geometry=None) -> tuple[fl
     rays that tell, before anything is built or shaded, whether anything
     can block (the default cube, rooms whose pilot cells see every light:
     0). blocked: the fraction of the facing rays blocked (0 when none
-    faces a light). markable: the share of the points in cells (geometry:
-    the grid's lo, cell_size, res; None: 1.0) holding a markable pair
-    (PROBE_TOP_DEPTH, PROBE_MIN_NODE_RAYS: a node of depth <= 3 with >= 2
-    facing rays from the cell's points, none clear)."""
+    faces a light). markable: markable_light_share of the points' cells
+    (geometry: the grid's lo, cell_size, res; None: 1.0), the mean share
+    of the lights in markable nodes (PROBE_TOP_DEPTH, PROBE_MIN_NODE_RAYS:
+    a node of depth <= 3 with >= 2 facing rays from the cell's points,
+    none clear)."""
     from .shadow import shadow_offset
     from .visgrid import RayEnds, _clear_rays, _forest_lights, occluder_tracer
     layout, target, is_dir = _forest_lights(scene, forest)
@@ -788,16 +829,58 @@ def _probe(scene, forest, tracer, points, index, rng, geometry=None) -> tuple[fl
     if geometry is None:
         return blocked, 1.0
     cell = flat_cell_ids(x[front], *geometry)                            # (F,) the ray's cell
-    pos = light[front]                                                    # (F,)
-    markable_cells = []
-    for level in layout.levels[:PROBE_TOP_DEPTH + 1]:                     # (a loop per level)
-        order = np.argsort(layout.start[level])
-        start, count = layout.start[level][order], layout.count[level][order]   # (N_d,)
-        k = np.maximum(np.searchsorted(start, pos, side="right") - 1, 0)        # (F,) the node holding pos
-        inside = (pos < start[k] + count[k]) & (cell >= 0)                        # (a leaf above, outside: none)
-        pair, inv = np.unique(cell[inside] * start.size + k[inside], return_inverse=True)   # (P,) cell x node
-        facing = np.bincount(inv, minlength=pair.size)                            # (P,) facing rays
-        clear_rays = np.bincount(inv, weights=clear[inside], minlength=pair.size)  # (P,) of them clear
-        markable_cells.append(pair[(facing >= PROBE_MIN_NODE_RAYS) & (clear_rays == 0)] // start.size)
     point_cell = flat_cell_ids(np.take(points.position, index, axis=0), *geometry)      # (Q,)
-    return blocked, float(np.isin(point_cell, np.concatenate(markable_cells)).mean())
+    return blocked, markable_light_share(layout, cell, light[front], clear, point_cell)
+
+
+def markable_light_share(layout, ray_cell: np.ndarray, ray_light: np.ndarray, clear: np.ndarray,
+                         point_cell: np.ndarray) -> float:
+    """The probe's prediction of what the grid can mark: the mean over the
+    pilot's points (their flat cells point_cell (Q,)) of the share of the
+    forest's lights that lie in the markable nodes of the point's cell.
+
+    Rays (F,): ray_cell, the cell of each probe ray's origin (-1: outside
+    the grid), ray_light its light's depth-first position, clear whether it
+    reached the light. A (cell, node of depth <= PROBE_TOP_DEPTH) pair is
+    markable when at least PROBE_MIN_NODE_RAYS of the cell's rays go to the
+    node's lights and none is clear (the build marks a pair only when all
+    its rays are blocked). A cell's share is the union of its markable
+    nodes' lights over all lights,
+
+        share(c) = sum over markable k of c with no markable ancestor of count(k) / n_lights,
+
+    the part of every cut below a whole cluster the grid would hide from c
+    (the refinement below it is what the grid saves). Weighing by lights,
+    not by points holding any markable pair, separates the scenes where the
+    grid pays from the others by more (docs/first_render.md, session 12:
+    pilot draws 0-7 at 320x240, share of lights: partition room
+    0.21-0.76; OBJ conference 0.003-0.092, 4,000-light room 0-0.11,
+    area-light room 0-0.19; share of points, the old measure: partitions
+    0.39-0.99, conference 0.006-0.51)."""
+    n_lights = int(layout.leaf_node.size)
+    n_nodes = int(layout.depth.size)
+    if n_lights == 0 or point_cell.size == 0:
+        return 0.0
+    pairs = []                                                            # markable cell * K + node
+    for level in layout.levels[:PROBE_TOP_DEPTH + 1]:                     # (a loop per level)
+        nodes = level[np.argsort(layout.start[level])]
+        start, count = layout.start[nodes], layout.count[nodes]           # (N_d,)
+        k = np.maximum(np.searchsorted(start, ray_light, side="right") - 1, 0)   # (F,) the node holding the light
+        inside = (ray_light < start[k] + count[k]) & (ray_cell >= 0)      # (a leaf above, outside: none)
+        pair, inv = np.unique(ray_cell[inside] * n_nodes + nodes[k[inside]], return_inverse=True)   # (P,)
+        facing = np.bincount(inv, minlength=pair.size)                    # (P,) facing rays
+        clear_rays = np.bincount(inv, weights=clear[inside], minlength=pair.size)   # (P,) of them clear
+        pairs.append(pair[(facing >= PROBE_MIN_NODE_RAYS) & (clear_rays == 0)])
+    pairs = np.unique(np.concatenate(pairs))                              # (M,) sorted
+    if pairs.size == 0:
+        return 0.0
+    cell, node = pairs // n_nodes, pairs % n_nodes
+    top = np.ones(pairs.size, bool)                                       # (M,) no markable ancestor
+    up = node.copy()
+    for _ in range(PROBE_TOP_DEPTH):                                      # (a loop per level above)
+        up = np.where(up >= 0, layout.parent[np.maximum(up, 0)], -1)
+        top &= ~((up >= 0) & np.isin(cell * n_nodes + up, pairs))
+    cells, inv = np.unique(cell[top], return_inverse=True)                # (C,)
+    share = np.bincount(inv, weights=layout.count[node[top]], minlength=cells.size) / n_lights   # (C,)
+    k = np.minimum(np.searchsorted(cells, point_cell), cells.size - 1)   # (Q,)
+    return float(np.where(cells[k] == point_cell, share[k], 0.0).mean())

@@ -177,6 +177,32 @@ def surface_keys(tri_vertices, occluder, tri_ranges, res) -> np.ndarray:
     return _running_sums(d, res)
 
 
+def light_hashes(scene, forest, layout, target) -> tuple[np.ndarray, np.ndarray | None]:
+    """(light_h (n_leaves, 2) uint64, pad (K,) float64 or None): h of each
+    light in depth-first order (its target's bits and kind) and the forest
+    nodes' Soft Falloff pads (_ray_end_pad). Soft Falloff spheres' lights:
+    their rays end on Cycles' disk of radius r through c = y - r n_y
+    (visgrid.RayEnds), so r and n_y are in their h, and their node's box
+    holds the ball |p - c| <= r (within 2 r of y: pad); the cut test
+    (sphere_lights.cut_rows) sees the triangles in that ball, inside the
+    shaft (3. of the module docstring)."""
+    kind = forest.kind[layout.leaf_node].astype(np.uint32)
+    light_h = hash_rows(np.c_[np.ascontiguousarray(target, np.float32).view(np.uint32), kind])
+    return light_h, _ray_end_pad(scene, forest, layout, light_h)
+
+
+def cell_surface_keys(tri_vertices, occluder, tri_ranges, res, flat: np.ndarray, touching: np.ndarray) -> np.ndarray:
+    """(C, 2) uint64 G of the flat cells (C,) alone: surface_keys over the
+    triangles touching them (touching (T,) bool: their cell box holds one of
+    the cells, visgrid._triangles_touching), the same values as the whole
+    surface's (the other triangles add nothing there), at the cost of those
+    triangles only (an entry with no built cell needs no other cell's G)."""
+    i0, i1 = tri_ranges
+    g = surface_keys(np.asarray(tri_vertices)[touching], np.asarray(occluder)[touching],
+                     (i0[touching], i1[touching]), res)
+    return g.reshape(-1, 2)[np.asarray(flat, np.int64)]
+
+
 @dataclasses.dataclass
 class CellKeys:
     """What the keys of one scene state need, computed once per state:
@@ -209,14 +235,7 @@ class CellKeys:
             surface = surface_keys(scene.tri_vertices, occluder, tri_ranges, res)
         # Lights: h(target bits, kind); a node's content is the sum over
         # its depth-first range, plus its kind and light set.
-        kind = forest.kind[layout.leaf_node].astype(np.uint32)
-        light_h = hash_rows(np.c_[np.ascontiguousarray(target, np.float32).view(np.uint32), kind])
-        # Soft Falloff spheres' lights: their rays end on Cycles' disk of
-        # radius r through c = y - r n_y (visgrid.RayEnds), so r and n_y are
-        # in their h, and their node's box holds the ball |p - c| <= r
-        # (within 2 r of y: pad); the cut test (sphere_lights.cut_rows) sees
-        # the triangles in that ball, inside the shaft (3. above)
-        pad = _ray_end_pad(scene, forest, layout, light_h)
+        light_h, pad = light_hashes(scene, forest, layout, target)
         run = np.zeros((light_h.shape[0] + 1, 2), np.uint64)
         run[1:] = light_h.cumsum(0, dtype=np.uint64)
         start, count = layout.start, layout.count

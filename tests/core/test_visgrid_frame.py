@@ -444,6 +444,30 @@ def test_the_probe_predicts_when_no_node_can_be_marked(tmp_path, monkeypatch, pa
     renderer.close()
 
 
+def test_the_probe_keeps_the_partition_rooms_grid_for_every_pilot_draw(tmp_path, monkeypatch):
+    """The probe's share of the lights in markable nodes, over
+    PROBE_CELLS_FACTOR times the pilot's cells: above PROBE_MIN_MARKABLE
+    behind the partitions for every pilot draw (render seeds 0-7; over the
+    pilot's 8 cells alone, draw 4 gave 0.11: the grid that halves the
+    render would have been skipped), so the pilot goes on."""
+    from lightcuts_core import visgrid_frame
+    scene = testscenes.partition_room(2000, 96, 72)
+    renderer, points, shade, calls = _frame(scene, 96, 72)
+    probe = visgrid_frame._probe
+    shares = []
+
+    def recording(*args, **kwargs):
+        shares.append(probe(*args, **kwargs)[1])
+        return 0.0, 0.0                         # (stop there: only the prediction is wanted)
+
+    monkeypatch.setattr(visgrid_frame, "_probe", recording)
+    for seed in range(8):
+        frame_grid(scene, renderer.forest, renderer.tracer, points, shade, cache_dir=str(tmp_path / str(seed)),
+                   seed=seed)
+    renderer.close()
+    assert len(shares) == 8 and min(shares) > visgrid_frame.PROBE_MIN_MARKABLE, shares
+
+
 def test_a_preview_at_a_lower_resolution_leaves_the_final_render_no_worse(tmp_path):
     """A preview at a low resolution, then the final render at a higher
     one with the same cache: the preview's pilot (a smaller frame, fewer

@@ -214,3 +214,24 @@ def test_soft_falloff_is_in_the_keys_of_the_nodes_of_its_lights():
     k = np.flatnonzero(holds)
     assert np.all(keys[0].node_lo[k] <= ball_lo) and np.all(keys[0].node_hi[k] >= ball_hi)
     assert not (np.all(keys[1].node_lo[k] <= ball_lo, axis=1) & np.all(keys[1].node_hi[k] >= ball_hi, axis=1)).all()
+
+
+def test_the_surface_keys_of_a_few_cells_are_the_whole_surfaces():
+    """An entry without built cells (the pilot stopped) stores its tried
+    cells' surface keys from the triangles touching them only
+    (_SceneKeys.cell_surface before the full keys are computed): the same
+    values as the whole surface's, and the same light hashes."""
+    from lightcuts_core.lightcuts import LightForest
+    from lightcuts_core.visgrid import grid_geometry
+    scene = testscenes.partition_room(300, width=16, height=12)
+    forest = LightForest.build(scene)
+    lo, cell_size, res = grid_geometry(scene)
+    part = visgrid_frame._SceneKeys(scene, forest, lo, cell_size, res)
+    rng = np.random.default_rng(4)
+    cells = np.sort(rng.choice(int(np.prod(res)), 60, replace=False))
+    few, lights = part.cell_surface(cells), part.light_hash
+    assert part._keys is None                                   # (computed without the full keys)
+    whole = visgrid_frame._SceneKeys(scene, forest, lo, cell_size, res).keys
+    assert np.count_nonzero(whole.cell_surface(cells).any(axis=1)) > 10   # (cells holding surface among them)
+    np.testing.assert_array_equal(few, whole.cell_surface(cells))
+    np.testing.assert_array_equal(lights, whole.light_hash)
