@@ -28,9 +28,11 @@ of every benchmark scene. Here the frame decides:
    from the point's cell are all blocked (markable_light_share; the OBJ
    conference: rays blocked, but whole clusters of at most 10% of the
    lights; its built grids removed no cut node or saved less than their
-   build). The probe covers PROBE_CELLS_FACTOR times the pilot's cells
-   (the next cells of the same draw), so that its prediction depends less
-   on which 8 cells the pilot drew.
+   build), unless the frame holds at least PILOT_DENSE_POINTS points per
+   missing cell (a cell's saving grows with its points: conference.blend
+   at 640x480). The probe covers PROBE_CELLS_FACTOR times the pilot's
+   cells (the next cells of the same draw), so that its prediction
+   depends less on which 8 cells the pilot drew.
    The cached figures hold for frames of at most as many shading points
    as the pilot's frame (PilotFigures.frame_points): a larger frame (the
    final render after a low-resolution preview, whose pilot of 54-256
@@ -129,6 +131,12 @@ PROBE_MIN_BLOCKED = 0.005   # fewer of them blocked by opaque surfaces: no pilot
 # area-light room 0.04-0.15 (nothing pays beyond the pilot's cells but in
 # one draw). Nearer the low side, as a wrong skip loses more (x2) than a
 # wrong build (a few %); skipping only loses speed, never correctness.
+# A cell's saving grows with its shading points, its build does not: in
+# frames of at least PILOT_DENSE_POINTS points per missing cell on
+# average, the pilot goes on whatever the share (conference.blend at
+# 640x480: 327 points per cell, shares 0.02-0.07, its grid cut the render
+# by 8% in session 9; the bench scenes at 320x240: 76-172).
+PILOT_DENSE_POINTS = 250
 PROBE_TOP_DEPTH = 3
 PROBE_MIN_NODE_RAYS = 2
 PROBE_MIN_MARKABLE = 0.17
@@ -681,11 +689,13 @@ def _pilot(scene, forest, tracer, points, geometry, cells, per_cell, shade, canc
     probe_index = points_in_cells(points.position, *geometry, probed)                      # (Q_p,)
     index = probe_index[np.isin(flat_cell_ids(points.position[probe_index], *geometry), pick)]   # (Q,)
     probe, markable = _probe(scene, forest, tracer, points, probe_index, rng, geometry)
-    if probe < PROBE_MIN_BLOCKED or markable < PROBE_MIN_MARKABLE:
+    dense = float(np.mean(per_cell)) >= PILOT_DENSE_POINTS        # (points per missing cell)
+    if probe < PROBE_MIN_BLOCKED or (markable < PROBE_MIN_MARKABLE and not dense):
         # (nothing opaque between the pilot's points and the lights: no
         # mark is possible, the plain pilot would count 0 blocked rays; or
-        # the blocked rays block no whole top node from most of the pilot's
-        # points: the grid built there would remove about nothing)
+        # the blocked rays hide whole top nodes of few of the lights, in a
+        # frame of few points per cell: the grid built there would save
+        # less than its build)
         return (PilotFigures(probe, float("inf"), 0.0, int(index.size), int(pick.size),
                              time.process_time() - c0, len(points.position)), None, pick, None)
     grid = VisibilityGrid.build(scene, forest, tracer, cancel=cancel, cells=pick)
