@@ -32,9 +32,10 @@ The clamp at z is not compensated (the product of three fractions).
 The bounce limit k (Indirect Light bounces): a path x -> y -> VPL of depth
 b has b + 1 diffuse bounces (z: b + 2), so y may see only the VPLs of depth
 <= k - 1 and z those of depth <= k - 2 (its direct light: 2 bounces, no
-second level at k = 1). Done at k = 1 (Scene.vpl_spare_bounces,
-lightsets._with_vpl_depths: the points' receiver columns see no VPL, one
-level); at k >= 2 the points still see every VPL (render.light_setup).
+second level at k = 1). The level-l points are lit by copies of the VPLs
+of depth <= k - l in a tree of their own (instant_radiosity.with_vpls,
+Scene.vpl_level, lightsets._with_vpl_levels: their receiver columns), the
+camera points by the tree over every VPL; min(k, LEVELS) levels.
 Measured: Cornell box at a clamp of 0.3 x the diagonal, bias -10.7%
 without compensation, -2.3% with one level of 8 rays, -0.55% with the
 second level of 1 ray (tests/core/test_clamp_compensation.py). y's diffuse lobe only: VPLs carry diffuse
@@ -113,10 +114,10 @@ def _level(points, point_ids, k, scene, tracer, tri_normal_geo, surface_points, 
     y = y.take(keep)
     w = w[keep]
     # diffuse lobe only: rho_s = 0, no GGX lobe. Its object: the level's
-    # receiver column (lightsets._with_vpl_depths: with the VPLs' depths, a
-    # level-l point sees the VPLs of depth <= k - l, the bounce limit)
+    # receiver column (lightsets._with_vpl_levels: a level-l point sees the
+    # copies of the VPLs of depth <= k - l, the bounce limit)
     obj = y.object
-    if getattr(scene, "vpl_spare_bounces", None) is not None:
+    if getattr(scene, "vpl_level", None) is not None:
         obj = compensation_objects(scene, y.object, level, len(y))
     y = ShadingPoints(y.position, y.normal, y.geo_normal, y.wo, y.diffuse * w.astype(np.float32),
                       np.zeros_like(y.specular), y.exponent, smooth_normal=y.smooth_normal, object=obj)
@@ -149,11 +150,10 @@ def compensate(paths: CameraPaths, scene, tracer, tri_normal_geo, surface_points
     added, owners = [], []                 # the levels' points and their indices into ``points``' samples
     src, src_ids, src_owner, k = points, point_ids, np.arange(len(points)), int(n_rays)
     levels = LEVELS
-    spare = getattr(scene, "vpl_spare_bounces", None)
-    if spare is not None and len(spare):
+    if getattr(scene, "vpl_level", None) is not None and int(getattr(scene, "vpl_bounces", 0)) > 0:
         # a level-l point's direct light has l diffuse bounces: at most k
-        # levels (k = spare.max() + 1, the depth-1 VPLs' k - 1); k = 1: one
-        levels = min(LEVELS, int(spare.max()) + 1)
+        # levels (k = 1: one)
+        levels = min(LEVELS, int(scene.vpl_bounces))
     for level in range(1, levels + 1):
         ys, par, rays = _level(src, src_ids, k, scene, tracer, tri_normal_geo, surface_points, d_min, offset,
                                level)

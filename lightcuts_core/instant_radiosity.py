@@ -164,20 +164,36 @@ def with_vpls(scene, vpls: VPLs, clamp: float, bounces: int | None = None):
     VPLs are appended to the oriented group (Scene.n_vpl of them, last) and
     their G is clamped at the distance ``clamp`` (Scene.vpl_clamp).
     bounces: the bounce limit k the VPLs were traced with, for the clamp
-    compensation (Scene.vpl_spare_bounces = k - each VPL's bounce; its
-    points see only the VPLs within the limit); None: not set."""
+    compensation (clamp_compensation.py), None: not set (its points see
+    every VPL). A path camera point -> level-l compensation point -> VPL of
+    depth b has b + l diffuse bounces, so the level-l points may see only
+    the VPLs of depth b <= k - l: after the VPLs come, for each level l =
+    1 .. min(k, COMPENSATION_LEVELS), copies of the VPLs of depth <= k - l
+    (Scene.vpl_level = l; the VPLs traced: 0), each level's own light set
+    and hence its own tree (lightsets._with_vpl_levels), so the camera
+    points' VPL tree stays the one over every VPL (Scene.n_vpl counts the
+    copies, Scene.n_vpl_traced not)."""
     if scene.n_vpl:
         raise ValueError("with_vpls: the scene already holds VPLs")
-    cat = lambda a, b: np.ascontiguousarray(np.concatenate([a, b]), np.float32)
-    from .lightsets import vpl_groups
+    from .lightsets import COMPENSATION_LEVELS, vpl_groups
+    light = np.arange(len(vpls))                   # (n_vpl,) each VPL light's index into vpls
+    level = None
+    if bounces is not None:
+        k = int(bounces)
+        parts = [light] + [np.flatnonzero(vpls.bounce.astype(np.int64) <= k - lv)     # b <= k - l
+                           for lv in range(1, min(k, COMPENSATION_LEVELS) + 1)]
+        light = np.concatenate(parts)
+        level = np.concatenate([np.full(p.size, lv, np.int32) for lv, p in enumerate(parts)])
+    cat = lambda a, b: np.ascontiguousarray(np.concatenate([a, b[light]]), np.float32)
+    source = getattr(vpls, "source", None)
     return dataclasses.replace(
         scene,
         oriented_position=cat(scene.oriented_position, vpls.position),
         oriented_normal=cat(scene.oriented_normal, vpls.normal),
         oriented_intensity=cat(scene.oriented_intensity, vpls.intensity),
-        n_vpl=len(vpls), vpl_clamp=float(clamp),
-        vpl_light_group=vpl_groups(scene, getattr(vpls, "source", None)),
-        vpl_spare_bounces=None if bounces is None else (int(bounces) - vpls.bounce.astype(np.int32))).validate()
+        n_vpl=int(light.size), vpl_clamp=float(clamp),
+        vpl_light_group=vpl_groups(scene, None if source is None else np.asarray(source)[light]),
+        vpl_level=level, vpl_bounces=0 if bounces is None else int(bounces)).validate()
 
 
 # --------------------------------------------------------------------------

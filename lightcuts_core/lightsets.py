@@ -99,22 +99,32 @@ SET_LOBES = SET_NO_DIFFUSE | SET_NO_GLOSSY | SET_NO_TRANSMISSION
 OBJECT_CAMERA, OBJECT_SHADOW, OBJECT_HOLDOUT, OBJECT_CATCHER = 1, 2, 4, 8
 OBJECT_NO_GLOSSY, OBJECT_NO_TRANSMISSION = 16, 32
 
-# Scene fields (name -> dtype) of the light sets, None when absent
 # The clamp compensation's levels (clamp_compensation.LEVELS): a level-l
-# point receives the VPLs of depth <= k - l (LightSets._with_vpl_depths)
+# point receives the copies of the VPLs of depth <= k - l (Scene.vpl_level,
+# LightSets._with_vpl_levels)
 COMPENSATION_LEVELS = 2
 
 
 def compensation_objects(scene, obj, level: int, n: int) -> np.ndarray:
     """(n,) int32 the receiver column of n level-``level`` compensation
     points of objects obj ((n,) int32, -1 unknown, or None):
-    level (O + 1) + o, o = O for no known object (_with_vpl_depths)."""
+    level (O + 1) + o, o = O for no known object (_with_vpl_levels)."""
     n_objects = max(len(scene.object_names), 1) if scene.tri_object is not None else 1
     o = np.full(n, -1, np.int64) if obj is None else np.asarray(obj, np.int64)
     o = np.where(o < 0, n_objects, o)
     return (int(level) * (n_objects + 1) + o).astype(np.int32)
 
 
+def compensation_level(scene, obj) -> np.ndarray:
+    """(n,) int32 the compensation level of points whose object column is
+    obj ((n,) int32; compensation_objects'): 0 the camera points
+    (object -1 included)."""
+    n_objects = max(len(scene.object_names), 1) if scene.tri_object is not None else 1
+    o = np.asarray(obj, np.int64)
+    return np.where(o < 0, 0, o // (n_objects + 1)).astype(np.int32)
+
+
+# Scene fields (name -> dtype) of the light sets, None when absent
 SET_ARRAYS = {"light_set_omni": np.int32, "light_set_oriented": np.int32, "light_set_directional": np.int32,
               "light_set_flags": np.int32, "light_set_group": np.int32, "light_set_receivers": bool,
               "light_set_blockers": bool, "object_visibility": np.int32, "object_emission_set": np.int32}
@@ -236,26 +246,30 @@ class LightSets:
     @classmethod
     def _build(cls, scene):
         rules = cls._build_sets(scene)
-        spare = getattr(scene, "vpl_spare_bounces", None)
-        if rules is None and spare is not None and int(scene.n_vpl):
-            # (one plain set, for the VPLs' depth sets below)
+        level = getattr(scene, "vpl_level", None)
+        if rules is None and level is not None and int(scene.n_vpl):
+            # (one plain set, for the VPLs' level sets below)
             rules = cls._build_sets(dataclasses.replace(scene, light_set_flags=np.array([SET_SHADOW], np.int32)))
         rules = cls._with_vpl_groups(scene, rules)
-        if rules is not None and spare is not None and int(scene.n_vpl):
-            rules = cls._with_vpl_depths(scene, rules, np.asarray(spare))
+        if rules is not None and level is not None and int(scene.n_vpl):
+            rules = cls._with_vpl_levels(scene, rules, np.asarray(level))
         return rules
 
     @classmethod
-    def _with_vpl_depths(cls, scene, rules, spare):
+    def _with_vpl_levels(cls, scene, rules, level):
         """The clamp compensation's points see the VPLs within the bounce
-        limit (clamp_compensation.py): a path camera point -> level-l point
-        -> VPL of depth b has b + l diffuse bounces, so a level-l point
-        receives a VPL iff l <= spare = k - b. The VPLs of spare c <
-        COMPENSATION_LEVELS move to a set of their own (a copy of their set
-        but for the receivers), and the receivers get one block of O + 1
-        columns per level: column l (O + 1) + o is object o's level-l points
-        (compensation_objects; o = O: no known object), the last column the
-        level-0 points of no known object (object -1)."""
+        limit (clamp_compensation.py): a level-l point receives the direct
+        lights and the VPL lights of Scene.vpl_level l only (level 0: the
+        camera points and the VPLs traced; l >= 1: instant_radiosity.
+        with_vpls' copies of the VPLs of depth <= k - l). Each (set, level)
+        pair of the VPL lights becomes a set of its own (a copy of the set
+        but for the receivers), hence a tree of its own: the camera points'
+        VPL tree is the one over every VPL traced, as without the levels.
+        The receivers get one block of O + 1 columns per level: column
+        l (O + 1) + o is object o's level-l points (compensation_objects;
+        o = O: no known object), the last column the level-0 points of no
+        known object (object -1); the direct lights' sets are received by
+        every level, a VPL set by its level's block only."""
         n_sets = rules.n_sets
         receives = rules.receives
         if receives is None:
@@ -263,21 +277,24 @@ class LightSets:
             receives = np.ones((n_sets, n_objects + 1), bool)
         width = receives.shape[1]                       # O + 1
         levels = COMPENSATION_LEVELS
+        lv = np.clip(level.astype(np.int64), 0, levels)  # (n_vpl,)
         vpl_start = scene.n_oriented - int(scene.n_vpl)
         vset = rules.set_of["oriented"][vpl_start:].astype(np.int64)
-        reach = np.minimum(np.maximum(spare.astype(np.int64), 0), levels)   # (n_vpl,) levels that see it
-        moved = reach < levels
-        pair = vset[moved] * (levels + 1) + reach[moved]
-        pairs, inverse = np.unique(pair, return_inverse=True)
-        base, pair_reach = pairs // (levels + 1), pairs % (levels + 1)
+        pairs, inverse = np.unique(vset * (levels + 1) + lv, return_inverse=True)
+        base, pair_level = pairs // (levels + 1), pairs % (levels + 1)
         new_set = rules.set_of["oriented"].copy()
-        new_set[vpl_start + np.flatnonzero(moved)] = n_sets + inverse
+        new_set[vpl_start:] = n_sets + inverse.reshape(-1)
         rules.set_of["oriented"] = new_set.astype(np.int32)
         rows = np.concatenate([np.arange(n_sets), base])              # each set's original row
         out = np.tile(receives[rows], (1, levels + 1))                 # (S', (L+1)(O+1))
-        for i, c in enumerate(pair_reach):                              # (a loop over a handful of sets)
-            out[n_sets + i, (int(c) + 1) * width:] = False              # levels > c do not see it
-        rules.receives = np.concatenate([out, receives[rows][:, -1:]], axis=1)
+        last = receives[rows][:, -1:].copy()                            # (S', 1) level 0, object -1
+        for i, c in enumerate(pair_level):                              # (a loop over a handful of sets)
+            c = int(c)
+            block = out[n_sets + i, c * width:(c + 1) * width].copy()
+            out[n_sets + i] = False                                     # only level c sees it
+            out[n_sets + i, c * width:(c + 1) * width] = block
+            last[n_sets + i] &= c == 0
+        rules.receives = np.concatenate([out, last], axis=1)
         rules.shadow_class = rules.shadow_class[rows]
         rules.group = rules.group[rows]
         if rules.lobes is not None:

@@ -622,13 +622,11 @@ class Renderer:
                                      seed=settings.seed, cancel=cancel)
                 clamp = settings.vpl_clamp or clamp_distance(vpls, self.scene)
             with timer("tree_build"):
-                # compensated at k = 1: its points see no VPL (the bounce
-                # limit, lightsets._with_vpl_depths). Not yet at k >= 2: the
-                # depth sets split the VPL tree, and the camera points' cuts
-                # lose accuracy (tests/core/test_indirect.py, seed 2, k = 4:
-                # p99 1.2% -> 4.1%); there the compensation still sees every VPL
-                depths = compensated and int(settings.indirect_bounces) == 1
-                scene = (with_vpls(self.scene, vpls, clamp, settings.indirect_bounces if depths else None)
+                # compensated: its level-l points see copies of the VPLs
+                # within the bounce limit, depth <= k - l, in trees of their
+                # own (with_vpls, lightsets._with_vpl_levels); the camera
+                # points' VPL tree is the one over every VPL
+                scene = (with_vpls(self.scene, vpls, clamp, settings.indirect_bounces if compensated else None)
                          if len(vpls) else self.scene)
                 forest = LightForest.build(scene, seed=self.seed) if len(vpls) else self.forest
             self._setups[key] = LightSetup(scene, forest, vpls)
@@ -1035,7 +1033,7 @@ class Renderer:
             return i, _workers.shade_tile(tile_setup, self.tracer, tile_task(i))
 
         # Known before the first tile (the add-on's status line shows them).
-        result.stats = RenderStats(vpls=int(scene.n_vpl), vpl_clamp=float(scene.vpl_clamp),
+        result.stats = RenderStats(vpls=scene.n_vpl_traced, vpl_clamp=float(scene.vpl_clamp),
                                    vpl_clamped_energy=float(setup.clamped_energy or 0.0),
                                    vpl_compensation=int(settings.vpl_compensation)
                                    if scene.n_vpl and scene.vpl_clamp > 0 else 0)
@@ -1090,7 +1088,9 @@ class Renderer:
         result.stats = RenderStats(
             **frame.figures(),
             width=w, height=h,
-            lights=int(scene.n_lights), lights_omni=scene.n_omni, lights_oriented=scene.n_oriented,
+            # (the VPLs traced: not the compensation levels' copies, Scene.vpl_level)
+            lights=int(scene.n_lights - scene.n_vpl + scene.n_vpl_traced), lights_omni=scene.n_omni,
+            lights_oriented=int(scene.n_oriented - scene.n_vpl + scene.n_vpl_traced),
             lights_directional=scene.n_directional, lights_direct=int(scene.n_lights - scene.n_vpl),
             reference=settings.reference, error=settings.error, max_cut=settings.max_cut,
             block_cuts=bool(settings.block_cuts and not settings.reference),
@@ -1104,7 +1104,7 @@ class Renderer:
             workers=(self.workers_label if in_workers
                      else f"{self.threads} thread{'s' if self.threads > 1 else ''}"),
             worker_cpu_seconds=float(self.worker_cpu_seconds - worker_cpu0),
-            indirect=scene.n_vpl > 0, vpls=int(scene.n_vpl), vpl_clamp=float(scene.vpl_clamp),
+            indirect=scene.n_vpl > 0, vpls=scene.n_vpl_traced, vpl_clamp=float(scene.vpl_clamp),
             vpl_clamped_energy=float(setup.clamped_energy or 0.0),
             vpl_compensation=int(settings.vpl_compensation) if scene.n_vpl and scene.vpl_clamp > 0 else 0,
             indirect_bounces=int(settings.indirect_bounces) if scene.n_vpl else 0,

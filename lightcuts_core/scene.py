@@ -345,9 +345,15 @@ class Scene:
     # instant_radiosity.with_vpls when the lights have groups (not saved:
     # VPLs exist only during a render); None = no group
     vpl_light_group: np.ndarray | None = None
-    # (n_vpl,) int32 k - each VPL's bounce (instant_radiosity.with_vpls, for
-    # the clamp compensation: lightsets._with_vpl_depths); None = not set
-    vpl_spare_bounces: np.ndarray | None = None
+    # The clamp compensation and the bounce limit (instant_radiosity.with_vpls,
+    # lightsets._with_vpl_levels; not saved): (n_vpl,) int32 the compensation
+    # level whose points each VPL lights: 0 the VPLs traced (the camera
+    # points'), l >= 1 a copy, for the level-l points, of a VPL of depth
+    # <= k - l; None = every point sees every VPL (no copies)
+    vpl_level: np.ndarray | None = None
+    # the bounce limit k the VPLs were traced with (0: not known): at most
+    # min(k, clamp_compensation.LEVELS) levels of compensation
+    vpl_bounces: int = 0
     light_group_names: tuple = ()
     world_light_group: int = -1                      # the background seen goes to this group's pass
     world_visibility: int = 7                        # AREA_* bits of the rays that see the background
@@ -375,6 +381,14 @@ class Scene:
     def vpl_start(self) -> int:
         """Index of the first VPL among the oriented lights."""
         return self.n_oriented - int(self.n_vpl)
+
+    @property
+    def n_vpl_traced(self) -> int:
+        """The VPLs traced: n_vpl less the compensation levels' copies
+        (vpl_level)."""
+        if self.vpl_level is None:
+            return int(self.n_vpl)
+        return int(np.count_nonzero(np.asarray(self.vpl_level) == 0))
 
     @property
     def n_lights(self) -> int:

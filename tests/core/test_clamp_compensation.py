@@ -66,8 +66,12 @@ def test_the_second_level_gathers_back_the_clamp_at_the_compensation_points(corn
     """One level leaves the clamp at the compensation points (its share of
     the removed light); the second level's rays from them gather it back:
     at a clamp of 0.3 x the diagonal (it removes about 11%) the residual
-    bias shrinks to well under half of one level's. The same VPLs (seed 0)
-    as the unclamped reference."""
+    bias shrinks to under half of one level's (-2.66% -> -1.09% at the
+    default 4 bounces; the rest: the clamp at the second level's points,
+    not compensated, a large share of their light at this clamp). Before
+    the bounce limit held at k >= 2 (each level saw every VPL, paths of up
+    to k + 2 bounces: light added) it measured -2.3% -> -0.55%. The same
+    VPLs (seed 0) as the unclamped reference."""
     from lightcuts_core import clamp_compensation
     renderer, y0 = unclamped
     settings = RenderSettings(vpl_clamp=0.3 * cornell.diagonal(), vpl_compensation=8, **REF)
@@ -79,7 +83,7 @@ def test_the_second_level_gathers_back_the_clamp_at_the_compensation_points(corn
     print(f"bias: one level {100 * bias_one:+.3f}%, two {100 * bias_two:+.3f}% "
           f"({one.stats.secondary_points} -> {two.stats.secondary_points} points)")
     assert bias_one < -0.01                         # one level leaves the second clamp (the test can fail)
-    assert abs(bias_two) < 0.4 * abs(bias_one)
+    assert abs(bias_two) < 0.5 * abs(bias_one)
     assert two.stats.secondary_points > one.stats.secondary_points
 
 
@@ -188,3 +192,50 @@ def test_at_one_bounce_the_compensation_points_receive_only_direct_light(cornell
     # the camera points: the VPLs' light too
     cam = out.points.take(np.flatnonzero(out.primary)[:4000])
     assert (_exact(cam, setup, renderer) @ LUMINANCE).sum() > 1.01 * (_exact(cam, direct, renderer) @ LUMINANCE).sum()
+
+
+def _vpls_of_depth(vpls, max_depth):
+    """The VPLs of depth (bounce) <= max_depth."""
+    keep = vpls.bounce <= max_depth
+    return dataclasses.replace(vpls, position=vpls.position[keep], normal=vpls.normal[keep],
+                               intensity=vpls.intensity[keep], bounce=vpls.bounce[keep],
+                               source=None if vpls.source is None else vpls.source[keep])
+
+
+@pytest.mark.parametrize("bounces", [2, 3])
+def test_each_level_is_lit_by_the_vpls_within_the_bounce_limit(cornell, bounces):
+    """The Indirect Light bounce limit k at k >= 2: a path camera point ->
+    level-l compensation point -> VPL of depth b has b + l diffuse bounces,
+    so the level-l points see the direct lights and the VPLs of depth
+    <= k - l only, the camera points every VPL. Each level's points, shaded
+    exactly through the render's light forest (error 0), equal the exact
+    reference (every light, one shadow ray each) of a scene holding the
+    direct lights and those VPLs alone; and the VPLs left out light them
+    (the test can fail: before, every level saw every VPL)."""
+    from lightcuts_core.instant_radiosity import with_vpls
+    from lightcuts_core.lightsets import LightSets, compensation_level
+    from lightcuts_core.reference import reference_shade
+    renderer = Renderer(cornell)
+    settings = RenderSettings(indirect_bounces=bounces, vpl_compensation=4, vpl_clamp=0.1 * cornell.diagonal(),
+                              **REF).resolve()[0]
+    setup = renderer.light_setup(settings)
+    vpls, clamp = setup.vpls, setup.scene.vpl_clamp
+    assert set(np.unique(vpls.bounce)) == set(range(1, bounces + 1))
+    assert setup.scene.n_vpl_traced == len(vpls)
+    # the render's camera paths, compensated (d_min = the clamp, 2 levels)
+    _, _, _, _, out = renderer._camera_paths(setup.scene, settings, None)
+    level = compensation_level(setup.scene, out.points.object)
+    np.testing.assert_array_equal(level == 0, ~out.compensation)
+    for lv in range(3):
+        rows = np.flatnonzero(level == lv)
+        assert rows.size > 50, lv
+        pts = out.points.take(rows[np.linspace(0, rows.size - 1, min(rows.size, 1500)).astype(np.int64)])
+        lit = _exact(pts, setup, renderer)
+        seen = with_vpls(cornell, _vpls_of_depth(vpls, bounces - lv), clamp)
+        assert LightSets.of(seen) is None            # (the points' level columns: ignored there)
+        want = reference_shade(pts, seen, renderer.tracer, renderer.offset_scale).radiance
+        np.testing.assert_allclose(lit, want, rtol=2e-5, atol=1e-6 * want.max())
+        if lv:   # the deeper VPLs light these points: seeing them would add light
+            every = reference_shade(pts, with_vpls(cornell, vpls, clamp), renderer.tracer,
+                                    renderer.offset_scale).radiance
+            assert (every @ LUMINANCE).sum() > 1.005 * (want @ LUMINANCE).sum(), lv

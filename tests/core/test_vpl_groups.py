@@ -43,7 +43,9 @@ def test_vpls_carry_their_lights_group():
     n_o, n_r = scene.n_omni, scene.n_oriented
     local = np.where(vpls.source < n_o, vpls.source, np.where(vpls.source < n_o + n_r, vpls.source - n_o,
                                                               vpls.source - n_o - n_r))
-    np.testing.assert_array_equal(lit.vpl_light_group, local % 2)
+    # (the VPLs traced; the clamp compensation's copies follow: Scene.vpl_level)
+    traced = slice(None) if lit.vpl_level is None else lit.vpl_level == 0
+    np.testing.assert_array_equal(lit.vpl_light_group[traced], local % 2)
     assert set(np.unique(lit.vpl_light_group)) == {0, 1}
     np.testing.assert_allclose(res.light_groups.sum(2), res.radiance - res.emission, rtol=1e-5,
                                atol=1e-6 * res.radiance.max())
