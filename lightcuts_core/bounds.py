@@ -342,7 +342,7 @@ def ashikhmin_shirley_d_bound(cos_lobe_ub, cos_back_ub, a2_lo, a2_hi=None):
     return out * np.float32(1 + 1e-5)
 
 
-def transmission_d_bound(a2_lo):
+def transmission_d_bound(a2_lo, a2_hi=None):
     """Upper bound (r,) float32 of the D factor of a glass's transmission
     lobe, M <= F K D (dielectric.py, "The transmission lobe"; K
     dielectric.transmission_k): GGX's peak D(n) = 1 / (pi a2) at the least
@@ -352,6 +352,13 @@ def transmission_d_bound(a2_lo):
     return np.float32(1 + 1e-5) / (np.float32(np.pi) * a2)
 
 
+def beckmann_transmission_d_bound(a2_lo, a2_hi=None):
+    """transmission_d_bound of a Beckmann glass's transmission lobe: the
+    largest Beckmann D over every half vector (beckmann_d_bound of no
+    angle to the peak) for a2 in [a2_lo, a2_hi]."""
+    return beckmann_d_bound(np.ones(np.shape(a2_lo), np.float32), a2_lo, a2_hi)
+
+
 def distribution_d_bound(kinds, cos_lobe_ub, cos_back_ub, a2_lo, a2_hi=None):
     """Upper bound (r,) float32 of the D factor of M <= F K D (shading.ggx_table's
     K) of every distribution whose bit 1 << microfacet.DIST_* is set in
@@ -359,20 +366,22 @@ def distribution_d_bound(kinds, cos_lobe_ub, cos_back_ub, a2_lo, a2_hi=None):
     (their max where several are set: a block's points). cos_back_ub (r,)
     is read for Ashikhmin-Shirley rows only. A glass's transmission lobe
     (DIST_GGX_TRANSMISSION) gets transmission_d_bound."""
-    from .microfacet import DIST_ASHIKHMIN_SHIRLEY, DIST_BECKMANN, DIST_GGX, DIST_GGX_TRANSMISSION
+    from .microfacet import (DIST_ASHIKHMIN_SHIRLEY, DIST_BECKMANN, DIST_BECKMANN_TRANSMISSION, DIST_GGX,
+                             DIST_GGX_TRANSMISSION)
     kinds = np.asarray(kinds).astype(np.int64)
     if not (kinds & ~(1 << DIST_GGX)).any():
         return ggx_d_bound(cos_lobe_ub, a2_lo, a2_hi)
     out = np.zeros(np.shape(cos_lobe_ub), np.float32)
     for code, fn in ((DIST_GGX, ggx_d_bound), (DIST_BECKMANN, beckmann_d_bound),
-                     (DIST_ASHIKHMIN_SHIRLEY, None), (DIST_GGX_TRANSMISSION, transmission_d_bound)):
+                     (DIST_ASHIKHMIN_SHIRLEY, None), (DIST_GGX_TRANSMISSION, transmission_d_bound),
+                     (DIST_BECKMANN_TRANSMISSION, beckmann_transmission_d_bound)):
         r = np.flatnonzero(kinds & (1 << code))
         if r.size == 0:
             continue
         lo = np.take(a2_lo, r)
         hi = None if a2_hi is None else np.take(a2_hi, r)
-        if fn is transmission_d_bound:
-            d = transmission_d_bound(lo)
+        if fn is transmission_d_bound or fn is beckmann_transmission_d_bound:
+            d = fn(lo, hi)
         elif fn is None:
             d = ashikhmin_shirley_d_bound(np.take(cos_lobe_ub, r), np.take(cos_back_ub, r), lo, hi)
         else:

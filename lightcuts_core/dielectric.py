@@ -284,12 +284,10 @@ def transmission_eta(ior, entering) -> np.ndarray:
 
 def transmission_lobe_rows(points, surf, entering) -> np.ndarray:
     """(H,) bool: the hits whose rough dielectric gets a transmission lobe
-    (a rough_transmission weight > 0 of the GGX distribution, n.wo >=
-    GGX_MIN_COS_O, |eta - 1| >= TRANSMISSION_MIN_ETA_GAP); points the hits'
-    ShadingPoints (normals faced to the view), surf their
-    surface.SurfaceSample, entering (H,) bool the rays hit the front face.
-    (Beckmann glass gets none: its rays gather the lights they see, and the
-    add-on warns.)"""
+    (a rough_transmission weight > 0, n.wo >= GGX_MIN_COS_O, |eta - 1| >=
+    TRANSMISSION_MIN_ETA_GAP); points the hits' ShadingPoints (normals
+    faced to the view), surf their surface.SurfaceSample, entering (H,)
+    bool the rays hit the front face."""
     from .shading import GGX_MIN_COS_O
     rough_t = getattr(surf, "rough_transmission", None)
     if rough_t is None:
@@ -301,7 +299,7 @@ def transmission_lobe_rows(points, surf, entering) -> np.ndarray:
             & (np.asarray(surf.transmission_roughness, np.float64) > 0))
     dist = getattr(surf, "transmission_distribution", None)
     if dist is not None:
-        rows &= np.asarray(dist) == DIST_GGX
+        rows &= (np.asarray(dist) == DIST_GGX) | (np.asarray(dist) == DIST_BECKMANN)
     return rows
 
 
@@ -310,10 +308,11 @@ def transmission_points(points, surf, entering, rows):
     (transmission_lobe_rows; points, surf, entering as there): position and
     view of the hit, normal and geometric normal flipped (the far side), no
     diffuse lobe, a lobe row [a2 = roughness^4, eta, A = colour, B = 0, C =
-    -q colour, E = 0, DIST_GGX_TRANSMISSION] and rho_s = colour (the bound of
+    -q colour, E = 0, DIST_GGX_TRANSMISSION (Beckmann glass:
+    DIST_BECKMANN_TRANSMISSION)] and rho_s = colour (the bound of
     its Fresnel factor, as a GGX point's). Unweighted (specular.py scales
     them by the path's throughput)."""
-    from .microfacet import DIST_COLUMN, DIST_GGX_TRANSMISSION, GGX_COLUMNS
+    from .microfacet import DIST_BECKMANN_TRANSMISSION, DIST_COLUMN, DIST_GGX_TRANSMISSION, GGX_COLUMNS
     from .shading import ShadingPoints
     rows = np.asarray(rows)
     colour = np.clip(np.asarray(surf.rough_transmission, np.float32)[rows], 0, None)
@@ -324,19 +323,27 @@ def transmission_points(points, surf, entering, rows):
     lobe[:, 1] = transmission_eta(np.asarray(surf.ior)[rows], np.asarray(entering)[rows])
     lobe[:, 2:5] = colour
     lobe[:, 8:11] = -q[:, None] * colour
-    lobe[:, DIST_COLUMN] = DIST_GGX_TRANSMISSION
+    dist = getattr(surf, "transmission_distribution", None)
+    beckmann = np.zeros(rows.size, bool) if dist is None else np.asarray(dist)[rows] == DIST_BECKMANN
+    lobe[:, DIST_COLUMN] = np.where(beckmann, DIST_BECKMANN_TRANSMISSION, DIST_GGX_TRANSMISSION)
     return ShadingPoints(points.position[rows], -points.normal[rows], -points.geo_normal[rows], points.wo[rows],
                          np.zeros((rows.size, 3), np.float32), colour, np.zeros(rows.size, np.float32),
                          object=None if points.object is None else points.object[rows], ggx=lobe)
 
 
-def transmission_k(eta, cos_o, lam_o) -> np.ndarray:
+def transmission_k(eta, cos_o, lam_o, beckmann=None) -> np.ndarray:
     """(R,) the transmission lobe's bound factor K = eta^2 / ((eta - 1)^2
-    n.wo (1 + Lambda(wo))) (M <= colour K / (pi a2), the section's
-    comment); eta, cos_o = n.wo > 0 (of the view side), lam_o (R,)."""
+    n.wo (1 + Lambda(wo))) (M <= colour K D_max, the section's comment);
+    eta, cos_o = n.wo > 0 (of the view side), lam_o (R,); beckmann (R,)
+    bool or None: Beckmann rows, whose approximate Lambda(wi) dips to
+    microfacet.BECKMANN_LAMBDA_MIN (G2 <= 1 / (1 + Lambda(wo) + that))."""
+    from .microfacet import BECKMANN_LAMBDA_MIN
     eta = np.asarray(eta, np.float64)
     gap = np.maximum((eta - 1) ** 2, TRANSMISSION_MIN_ETA_GAP ** 2)
-    return eta * eta / (gap * np.maximum(np.asarray(cos_o, np.float64), 1e-4) * (1 + np.asarray(lam_o, np.float64)))
+    lam = np.asarray(lam_o, np.float64)
+    if beckmann is not None:
+        lam = np.where(beckmann, lam + BECKMANN_LAMBDA_MIN, lam)
+    return eta * eta / (gap * np.maximum(np.asarray(cos_o, np.float64), 1e-4) * (1 + lam))
 
 
 def transmission_mg(t, n, wo, wx, wy, wz, cos_i, a2=None) -> np.ndarray:
@@ -345,8 +352,11 @@ def transmission_mg(t, n, wo, wx, wy, wz, cos_i, a2=None) -> np.ndarray:
     shading.ggx_table rows (t[:, 14] = n.wo of the view side, t[:, 15] =
     Lambda(wo)), n (R,3) the far-side normals, wo (R,3) the views, (wx, wy,
     wz) the unit directions to the lights, cos_i (R,) = n.wi (0 where <= 0),
-    a2 (R,) the pairs' a2 instead of the points' (widened lobes)."""
-    from .microfacet import fresnel
+    a2 (R,) the pairs' a2 instead of the points' (widened lobes). Rows of
+    distribution DIST_BECKMANN_TRANSMISSION (t[:, 23]) take Cycles'
+    Beckmann D = exp(-tan^2 / a2) / (pi a2 cos^4) and approximate Lambda:
+    M = eta^2 |wi.H'| |wo.H'| F D G2 / (n.wo |H'|^4)."""
+    from .microfacet import DIST_BECKMANN_TRANSMISSION, fresnel, lambda_beckmann
     from .shading import ONE, scale_rows
     if a2 is None:
         a2 = np.ascontiguousarray(t[:, 0])
@@ -378,5 +388,15 @@ def transmission_mg(t, n, wo, wx, wy, wz, cos_i, a2=None) -> np.ndarray:
     # M = eta^2 |wi.H'| |wo.H'| F a2 G2 / (pi n.wo den^2)
     scalar = eta * eta * np.abs(wih) * np.abs(woh) * a2 * g2 / (
         np.float32(np.pi) * np.maximum(t[:, 14], np.float32(1e-4)) * den * den)
+    b = np.flatnonzero(t[:, 23] == DIST_BECKMANN_TRANSMISSION)
+    if b.size:
+        # D / |H'|^4 = exp(-s2 / (a2 (n.H')^2)) / (pi a2 (n.H')^4) (tan^2 = s2 / (n.H')^2, cos^4 = (n.H')^4 / |H'|^4)
+        ab, nb = np.take(a2, b), np.take(nh, b) ** 2
+        nb = np.where(np.take(lit, b), nb, ONE)
+        with np.errstate(over="ignore", under="ignore", divide="ignore", invalid="ignore"):
+            d_h4 = np.exp(-np.take(s2, b) / (ab * nb)) / (np.float32(np.pi) * ab * nb * nb)
+        g2b = 1 / (1 + t[b, 15] + lambda_beckmann(ab, np.take(ci, b)))
+        scalar[b] = (np.take(eta, b) ** 2 * np.abs(np.take(wih, b)) * np.abs(np.take(woh, b)) * d_h4 * g2b
+                     / np.maximum(t[b, 14], np.float32(1e-4)))
     scalar *= lit
     return scale_rows(f.astype(np.float32), scalar.astype(np.float32))

@@ -413,9 +413,9 @@ class LightSets:
             if lobes & SET_NO_DIFFUSE:
                 out.diffuse = np.zeros_like(out.diffuse)
             if lobes & (SET_NO_GLOSSY | SET_NO_TRANSMISSION):
-                from .microfacet import DIST_GGX_TRANSMISSION, lobe_distribution
+                from .microfacet import TRANSMISSION_DISTS, lobe_distribution
                 transmission = (np.zeros(len(out), bool) if out.ggx is None
-                                else (out.ggx[:, 0] > 0) & (lobe_distribution(out.ggx) == DIST_GGX_TRANSMISSION))
+                                else (out.ggx[:, 0] > 0) & np.isin(lobe_distribution(out.ggx), TRANSMISSION_DISTS))
                 drop = np.zeros(len(out), bool)
                 if lobes & SET_NO_GLOSSY:
                     drop |= ~transmission

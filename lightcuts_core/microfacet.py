@@ -59,6 +59,9 @@ DIST_GGX, DIST_BECKMANN, DIST_ASHIKHMIN_SHIRLEY = 0, 1, 2
 # lobe"): a point on the far side of a glass hit whose lobe is Cycles' GGX
 # glass BTDF, lit by the lights behind the surface.
 DIST_GGX_TRANSMISSION = 3
+# (Beckmann glass's: D and Cycles' approximate Lambda of Beckmann)
+DIST_BECKMANN_TRANSMISSION = 4
+TRANSMISSION_DISTS = (DIST_GGX_TRANSMISSION, DIST_BECKMANN_TRANSMISSION)
 
 
 def fresnel_dielectric(c, eta):

@@ -474,12 +474,13 @@ def ggx_table(points: "ShadingPoints") -> np.ndarray:
         Ashikhmin-Shirley K = 1, Lambda 0 (bounds.ashikhmin_shirley_d_bound)
         GGX transmission  K = eta^2 / ((eta - 1)^2 n.wo (1 + Lambda(wo)))
                           (dielectric.transmission_k; its normal is the far
-                          side's: n.wo is -n.wo there)"""
+                          side's: n.wo is -n.wo there; Beckmann
+                          transmission: Beckmann's Lambda, + BECKMANN_LAMBDA_MIN)"""
     cached = getattr(points, "_ggx_t", None)
     if cached is not None and cached.shape[0] == points.normal.shape[0]:
         return cached
-    from .microfacet import (BECKMANN_LAMBDA_MIN, DIST_ASHIKHMIN_SHIRLEY, DIST_BECKMANN, lambda_beckmann,
-                             lobe_distribution)
+    from .microfacet import (BECKMANN_LAMBDA_MIN, DIST_ASHIKHMIN_SHIRLEY, DIST_BECKMANN,
+                             DIST_BECKMANN_TRANSMISSION, lambda_beckmann, lobe_distribution)
     n = points.normal.shape[0]
     t = np.zeros((n, 24), np.float32)
     rows = np.flatnonzero(points.ggx_lobe)
@@ -497,14 +498,15 @@ def ggx_table(points: "ShadingPoints") -> np.ndarray:
         k = 0.25 / (np.maximum(cos_o, GGX_MIN_COS_O) * (1 + lam))
         if dist.any():
             beck = dist == DIST_BECKMANN
-            lam = np.where(beck, lambda_beckmann(a2, co), lam)
+            lam = np.where(beck | (dist == DIST_BECKMANN_TRANSMISSION), lambda_beckmann(a2, co), lam)
             k = np.where(beck, 0.25 / (np.maximum(co, GGX_MIN_COS_O) * (1 + lam + BECKMANN_LAMBDA_MIN)), k)
             ash = dist == DIST_ASHIKHMIN_SHIRLEY
             lam = np.where(ash, 0, lam)
             k = np.where(ash, 1, k)
             if transmission is not None:
                 from .dielectric import transmission_k
-                k[transmission] = transmission_k(g[transmission, 1], co[transmission], lam[transmission])
+                k[transmission] = transmission_k(g[transmission, 1], co[transmission], lam[transmission],
+                                                 dist[transmission] == DIST_BECKMANN_TRANSMISSION)
         t[rows, 14] = cos_o
         t[rows, 15] = lam
         t[rows, 16] = np.where(ok, k, 0)
@@ -517,9 +519,9 @@ def ggx_table(points: "ShadingPoints") -> np.ndarray:
 
 def _transmission_rows(dist) -> np.ndarray | None:
     """(K,) indices of the rows of distribution codes dist (K,) that are
-    transmission lobes (microfacet.DIST_GGX_TRANSMISSION), None if none."""
-    from .microfacet import DIST_GGX_TRANSMISSION
-    r = np.flatnonzero(np.asarray(dist) == DIST_GGX_TRANSMISSION)
+    transmission lobes (microfacet.TRANSMISSION_DISTS), None if none."""
+    from .microfacet import TRANSMISSION_DISTS
+    r = np.flatnonzero(np.isin(np.asarray(dist), TRANSMISSION_DISTS))
     return r if r.size else None
 
 

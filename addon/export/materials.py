@@ -76,7 +76,6 @@ import dataclasses
 import numpy as np
 
 from lightcuts_core import shader_nodes, surface
-from lightcuts_core.microfacet import DIST_BECKMANN
 
 from .nodes import TextureTable, build_program
 
@@ -248,14 +247,6 @@ def convert_material(material, textures: TextureTable | None = None) -> tuple[Ma
     if (np.any(terms.transmission > 0) or np.any(terms.transmission_reflection > 0)) and \
             "transmission" not in rendered:
         problems.append("transmission (glass, refraction) is not rendered yet (treated as absorbed)")
-    rough_t = getattr(terms, "rough_transmission", None)
-    t_dist = getattr(terms, "transmission_distribution", None)
-    if rough_t is not None and t_dist is not None and np.any((np.asarray(rough_t).max(-1) > 0)
-                                                             & (np.asarray(t_dist) == DIST_BECKMANN)):
-        # (lightcuts_core/dielectric.py: only GGX glass has a transmission lobe the lights shade)
-        problems.append("rough glass / transmission of the Beckmann distribution: the direct light of point, "
-                        "spot and sun lights through its roughness (a lamp behind frosted glass) is not "
-                        "rendered (GGX glass: it is); area lights, emission and the world seen through it are")
     for problem in problems:
         warnings.append(f"Material '{name}': {problem}")
     return info, warnings

@@ -115,9 +115,9 @@ def test_glass_refraction_and_rough_glass(addon):
     transmission lobe: lightcuts_core/dielectric.py); a rough Refraction
     BSDF's default Beckmann distribution is rendered as Cycles' Beckmann
     refraction (its rough refraction Beckmann, no multiscatter weight), a
-    Beckmann Glass BSDF's reflection a Beckmann lobe, and for Beckmann glass
-    a warning names what is not rendered of it (point-like lights through
-    the rough refraction)."""
+    Beckmann Glass BSDF's reflection a Beckmann lobe, none with a warning
+    (the lights behind them light their transmission lobes, GGX or
+    Beckmann: lightcuts_core/dielectric.py)."""
     mat, nt, out = _material("Window")
     glass = _node(nt, 'ShaderNodeBsdfGlass', Color=(0.9, 0.95, 1.0, 1.0), IOR=1.33, Roughness=0.0)
     nt.links.new(glass.outputs[0], out.inputs["Surface"])
@@ -152,8 +152,7 @@ def test_glass_refraction_and_rough_glass(addon):
     assert refr.distribution == "BECKMANN"                  # (Blender's default)
     info2, warnings = _convert(mat2)
     assert not any("BECKMANN" in w or "not supported" in w for w in warnings), warnings
-    assert len(warnings) == 1 and "'Lens'" in warnings[0] and "Beckmann" in warnings[0] \
-        and "point, spot and sun" in warnings[0], warnings
+    assert warnings == [], warnings
     from lightcuts_core import microfacet as mf
     terms = _evaluate(info2.program, 4)
     np.testing.assert_array_equal(terms.transmission_distribution, mf.DIST_BECKMANN)
@@ -161,7 +160,7 @@ def test_glass_refraction_and_rough_glass(addon):
     glass.distribution = "BECKMANN"
     info, warnings = _convert(mat)
     assert not any("BECKMANN" in w or "not supported" in w for w in warnings), warnings
-    assert len(warnings) == 1 and "'Window'" in warnings[0] and "Beckmann" in warnings[0], warnings
+    assert warnings == [], warnings
     terms = _evaluate(info.program, 4)
     np.testing.assert_array_equal(terms.transmission_distribution, mf.DIST_BECKMANN)
     np.testing.assert_array_equal(mf.lobe_distribution(terms.ggx), mf.DIST_BECKMANN)

@@ -51,7 +51,9 @@ def transmission_points(rng, p, far=False):
     lobe[:, 1] = eta
     lobe[:, 2:5] = colour
     lobe[:, 8:11] = -q[:, None] * colour
-    lobe[:, microfacet.DIST_COLUMN] = microfacet.DIST_GGX_TRANSMISSION
+    # a third Beckmann glass's
+    lobe[:, microfacet.DIST_COLUMN] = np.where(rng.random(p) < 1 / 3, microfacet.DIST_BECKMANN_TRANSMISSION,
+                                               microfacet.DIST_GGX_TRANSMISSION)
     position = rng.normal(size=(p, 3)) * 3
     if far:
         position += rng.choice([-1000, 1000], size=(p, 3)) * rng.random((p, 1))
@@ -64,7 +66,7 @@ def transmission_points(rng, p, far=False):
     return pts
 
 
-def cycles_transmission(nf, wo, wi, a2, eta, colour, q):
+def cycles_transmission(nf, wo, wi, a2, eta, colour, q, beckmann=False):
     """Cycles 5.0.1's bsdf_microfacet_eval of a GGX glass closure for a light
     below the surface (cos_NO < 0; Cycles' wi is our view wo, its wo our
     light wi), float64, with Walter's side conditions (the refraction
@@ -77,8 +79,12 @@ def cycles_transmission(nf, wo, wi, a2, eta, colour, q):
         h, cos_nh = -h, -cos_nh
     if not (h @ wo > 0 > h @ wi):
         return np.zeros(3)
-    d = a2 / (math.pi * (1 + (a2 - 1) * cos_nh ** 2) ** 2)
-    lam = [microfacet.lambda_ggx(a2, abs(c)) for c in (cos_ni, cos_no)]
+    if beckmann:   # (bsdf_D, bsdf_lambda of MicrofacetType::BECKMANN)
+        d = math.exp((1 - 1 / cos_nh ** 2) / a2) / (math.pi * a2 * cos_nh ** 4)
+        lam = [float(microfacet.lambda_beckmann(a2, abs(c))) for c in (cos_ni, cos_no)]
+    else:
+        d = a2 / (math.pi * (1 + (a2 - 1) * cos_nh ** 2) ** 2)
+        lam = [microfacet.lambda_ggx(a2, abs(c)) for c in (cos_ni, cos_no)]
     common = d / cos_ni * (eta * inv_len) ** 2 * abs((h @ wi) * (h @ wo))
     f = microfacet.fresnel_dielectric(abs(h @ wo), eta)
     return colour * (1 - q * f) * common / (1 + lam[0] + lam[1])
@@ -104,24 +110,29 @@ def test_transmission_lobe_is_cycles_btdf():
     cos_i = np.maximum(np.sum(n * wi, 1), 0).astype(np.float32)
     m = ggx_mg(t, n, pts.wo, wi[:, 0].copy(), wi[:, 1].copy(), wi[:, 2].copy(), cos_i)
     q = -pts.ggx[:, 8] / pts.ggx[:, 2]
+    beckmann = pts.ggx[:, microfacet.DIST_COLUMN] == microfacet.DIST_BECKMANN_TRANSMISSION
     expect = np.array([cycles_transmission(nf[i], wo[i], wi[i].astype(np.float64), float(pts.ggx[i, 0]), eta[i],
-                                           pts.ggx[i, 2:5].astype(np.float64), q[i])
+                                           pts.ggx[i, 2:5].astype(np.float64), q[i], beckmann[i])
                        if t[i, 14] >= 1e-4 else np.zeros(3) for i in range(p)])
-    assert (expect.max(1) > 0).sum() > 150
+    assert (expect[beckmann].max(1) > 0).sum() > 40
+    assert (expect.max(1) > 0).sum() > 120
     np.testing.assert_allclose(m, expect, rtol=2e-3, atol=1e-6 * expect.max())
 
 
-@pytest.mark.parametrize("rough, mu, eta, q", [(0.3, 0.9, 1.5, 1), (0.5, 0.3, 1 / 1.5, 1), (0.3, 0.95, 1 / 1.5, 1),
-                                               (0.7, 0.5, 1.5, 0)])
-def test_lobe_integrates_to_the_refraction_rays_weight(rough, mu, eta, q):
+@pytest.mark.parametrize("rough, mu, eta, q, dist", [(0.3, 0.9, 1.5, 1, 0), (0.5, 0.3, 1 / 1.5, 1, 0),
+                                                     (0.3, 0.95, 1 / 1.5, 1, 0), (0.7, 0.5, 1.5, 0, 0),
+                                                     (0.3, 0.9, 1.5, 1, 1), (0.5, 0.4, 1 / 1.5, 0, 1)])
+def test_lobe_integrates_to_the_refraction_rays_weight(rough, mu, eta, q, dist):
     """int M dw over the far hemisphere (a 1,000 x 2,000 midpoint grid in
     cos and azimuth) = E[(1 - q F) G2 / G1(wo)] of VNDF-sampled refractions
-    (dielectric.refraction_weight, 200,000 samples), within 0.2%."""
+    (dielectric.refraction_weight, 200,000 samples), within 0.2%; dist 1:
+    Beckmann glass (its visible normals, dielectric.sample_normals)."""
     wo = np.array([math.sqrt(1 - mu * mu), 0, mu])
     nf = np.array([0, 0, 1.0])
     lobe = np.zeros((1, microfacet.GGX_COLUMNS), np.float32)
     lobe[0, 0], lobe[0, 1], lobe[0, 2:5], lobe[0, 8:11] = rough ** 4, eta, 1, -q
-    lobe[0, microfacet.DIST_COLUMN] = microfacet.DIST_GGX_TRANSMISSION
+    lobe[0, microfacet.DIST_COLUMN] = (microfacet.DIST_BECKMANN_TRANSMISSION if dist
+                                       else microfacet.DIST_GGX_TRANSMISSION)
     pts = ShadingPoints(np.zeros((1, 3)), -nf[None], -nf[None], wo[None], np.zeros((1, 3)), np.ones((1, 3)),
                         np.zeros(1), ggx=lobe)
     n_grid = 1000
@@ -135,10 +146,11 @@ def test_lobe_integrates_to_the_refraction_rays_weight(rough, mu, eta, q):
     k = 200_000
     rng = np.random.default_rng(1)
     a2 = np.full(k, rough ** 4)
-    h = microfacet.sample_vndf(np.tile(wo, (k, 1)), np.sqrt(a2), rng.random(k), rng.random(k))
+    codes = np.full(k, microfacet.DIST_BECKMANN if dist else microfacet.DIST_GGX)
+    h = dielectric.sample_normals(np.tile(wo, (k, 1)), a2, codes, rng.random(k), rng.random(k))
     wt, ok = dielectric.refract(np.tile(wo, (k, 1)), h, np.full(k, eta))
     f = q * np.clip(microfacet.fresnel_dielectric(np.clip(h @ wo, 0, 1), eta), 0, 1)
-    w = np.where(ok, dielectric.refraction_weight(a2, np.full(k, mu), wt[:, 2], f), 0)
+    w = np.where(ok, dielectric.refraction_weight(a2, np.full(k, mu), wt[:, 2], f, codes), 0)
     assert integral == pytest.approx(w.mean(), rel=2e-3, abs=4 * w.std() / math.sqrt(k))
 
 
