@@ -58,7 +58,8 @@ from __future__ import annotations
 import numpy as np
 
 from .scene import LIGHT_KINDS
-from .shading import INV_2PI, INV_PI, LUMINANCE, ShadingPoints, ggx_table, orthonormal_basis, powf, scale_rows
+from .shading import (INV_2PI, INV_PI, LUMINANCE, ShadingPoints, ggx_columns, ggx_terms,
+                      orthonormal_basis, powf, scale_rows)
 
 # float32 safety factors (see the module docstring)
 BOX_MARGIN = np.float32(4e-6)      # absolute, times the box's L1 extent |c| + h
@@ -398,11 +399,15 @@ GGX_FD_MONOTONE_ETA = np.float32(3.5)
 _C82 = np.float32(1 / 7)               # argmax of c (1 - c)^6 on [0, 1]
 
 
-def ggx_fresnel_bound(t, cos_back_ub):
+def ggx_fresnel_bound(t, cos_back_ub, terms=(True, True, True)):
     """Upper bound (r,3) float32 of the Fresnel factor F(c) = A + B (1-c)^5
     + C F_d(c, eta) - E c (1-c)^6 (microfacet.fresnel) of GGX rows t (r,24)
-    (shading.ggx_table) over lights whose direction wi has cos(-wo, wi) <=
-    cos_back_ub (r,) (the box trick about -wo, clamped at 0).
+    (shading.ggx_table; a view with contiguous columns is fastest) over
+    lights whose direction wi has cos(-wo, wi) <= cos_back_ub (r,) (the box
+    trick about -wo, clamped at 0). terms (has B, has C, has E): whether
+    any row's B, C, E may be non-zero (shading.ggx_terms); a term that is 0
+    in every row is skipped (+ 0 changes no value), and with none
+    cos_back_ub is not read (may be None).
 
     c = wi.h with h the half vector of wi and wo is cos(angle(wo, wi) / 2)
     = sqrt((1 + wo.wi) / 2) >= c_lo = sqrt((1 - cos_back_ub) / 2). On
@@ -414,14 +419,48 @@ def ggx_fresnel_bound(t, cos_back_ub):
     GGX_S2_REL, absolute GGX_S2_ABS; >= 3e-5 below the float32 c eval_mg
     computes) and 1e-6 (|A| + |B| + |C| + |E|) is added for the float32
     sum's cancellation. The bound is <= A+ + B+ + C+ (the points'
-    ``specular``) where E >= 0."""
-    c_lo, s5, g6 = fresnel_interval(cos_back_ub)
-    a, b, cc, e = t[:, 2:5], t[:, 5:8], t[:, 8:11], t[:, 11:14]
-    fd = fresnel_dielectric_ub(c_lo, t[:, 1])
-    out = a + np.maximum(b, 0) * s5[:, None]
-    out += np.maximum(cc, 0) * fd[:, None]
-    out += np.maximum(-e, 0) * g6[:, None]
-    out += np.float32(1e-6) * (np.abs(a) + np.abs(b) + np.abs(cc) + np.abs(e))
+    ``specular``) where E >= 0.
+
+    Column by column (r,) (broadcasting s5[:, None] over (r,3) rows makes
+    numpy loop over rows of 3), the same operations per element as
+        out = a + max(b, 0) s5; out += max(cc, 0) fd; out += max(-e, 0) g6
+        out += 1e-6 (|a| + |b| + |cc| + |e|); out = max(out, 0)."""
+    has_b, has_c, has_e = terms
+    if has_b or has_c or has_e:
+        c_lo, s5, g6 = fresnel_interval(cos_back_ub)
+    fd = fresnel_dielectric_ub(c_lo, t[:, 1]) if has_c else None
+    out = np.empty((t.shape[0], 3), np.float32, order="F")
+    tmp = np.empty(t.shape[0], np.float32)
+    for k in range(3):
+        a = t[:, 2 + k]
+        o = out[:, k]
+        m = np.abs(a)                                  # |a| + |b| + |cc| + |e|, zero terms skipped
+        if has_b:
+            b = t[:, 5 + k]
+            np.maximum(b, 0, out=o)
+            o *= s5
+            o += a                                     # a + max(b, 0) s5
+            np.abs(b, out=tmp)
+            m += tmp
+        else:
+            o[:] = a
+        if has_c:
+            cc = t[:, 8 + k]
+            np.maximum(cc, 0, out=tmp)
+            tmp *= fd
+            o += tmp                                   # + max(cc, 0) fd
+            np.abs(cc, out=tmp)
+            m += tmp
+        if has_e:
+            e = t[:, 11 + k]
+            np.negative(e, out=tmp)
+            np.maximum(tmp, 0, out=tmp)
+            tmp *= g6
+            o += tmp                                   # + max(-e, 0) g6
+            np.abs(e, out=tmp)
+            m += tmp
+        m *= np.float32(1e-6)
+        o += m
     return np.maximum(out, 0, out=out)
 
 
@@ -471,28 +510,33 @@ def _glossy_lobe(points, rows, gi, c2, s, m2, widen=0.0):
     cos_lobe = _cos_ub_cols(_frame_cols(np.take(points.frame_mirror, rows, axis=0)), c2g, sg, m2g)
     cos_lobe *= LOBE_INFLATE
     np.minimum(cos_lobe, 1, out=cos_lobe)
-    n = np.take(points.exponent, rows)
-    lobe = powf(cos_lobe, n / (1 + n * np.float32(widen)) if widen > 0 else n)
-    n = n + 2
-    n *= INV_2PI
-    lobe *= n
-    spec = np.take(points.specular, rows, axis=0)
     ggx = points.ggx_lobe
-    if ggx is None:
-        return lobe, None, spec
-    gsel = np.take(ggx, rows)
-    if not gsel.any():
+    gsel = None if ggx is None else np.take(ggx, rows)
+    if gsel is not None and gsel.all():
+        lobe = np.zeros(rows.shape[0], np.float32)     # (every row GGX: its Phong lobe is 0, below)
+    else:
+        n = np.take(points.exponent, rows)
+        lobe = powf(cos_lobe, n / (1 + n * np.float32(widen)) if widen > 0 else n)
+        n = n + 2
+        n *= INV_2PI
+        lobe *= n
+    spec = np.take(points.specular, rows, axis=0)
+    if gsel is None or not gsel.any():
         return lobe, None, spec
     # GGX rows: M <= F_ub D_ub / (4 n.wo (1 + Lambda(wo))), with G2 <= 1 / (1 +
     # Lambda(wo)) and F_ub = ggx_fresnel_bound over the node (from the box
     # trick about -wo); not multiplied by the receiver cosine (it is in D G2 already)
-    t = np.take(ggx_table(points), rows, axis=0)
-    a2 = np.ascontiguousarray(t[:, 0])
+    cols, terms = ggx_columns(points), ggx_terms(points)
+    a2 = np.take(cols[0], rows)
     a2_hi = a2 + np.float32(0.5 * widen) if widen > 0 else None
     gg = np.flatnonzero(gsel)
-    sel = [np.take(v, gg) for v in c2g], [np.take(v, gg) for v in sg], np.take(m2g, gg)
-    cos_back = _cos_ub_cols(_frame_cols(np.take(points.frame_back, np.take(rows, gg), axis=0)), *sel)
-    dist = t[:, 23]
+    rows_g = np.take(rows, gg)
+    dist = np.take(cols[23], rows)
+    cos_back = None
+    if dist.any() or any(terms):
+        # (the box trick about -wo: the Fresnel terms' and Ashikhmin-Shirley's c_lo)
+        sel = [np.take(v, gg) for v in c2g], [np.take(v, gg) for v in sg], np.take(m2g, gg)
+        cos_back = _cos_ub_cols(_frame_cols(np.take(points.frame_back, rows_g, axis=0)), *sel)
     if dist.any():
         # (Beckmann and Ashikhmin-Shirley rows: their D bound, distribution_d_bound)
         d = np.zeros(rows.shape[0], np.float32)
@@ -500,10 +544,11 @@ def _glossy_lobe(points, rows, gi, c2, s, m2, widen=0.0):
                                      np.take(a2, gg), None if a2_hi is None else np.take(a2_hi, gg))
     else:
         d = ggx_d_bound(cos_lobe, a2, a2_hi)
-    d *= t[:, 16]
+    d *= np.take(cols[16], rows)
     lobe[gsel] = 0
     d[~gsel] = 0
-    spec[gg] = ggx_fresnel_bound(np.take(t, gg, axis=0), cos_back)
+    # the GGX rows' ggx_table rows, columns contiguous (shading.ggx_columns)
+    spec[gg] = ggx_fresnel_bound(np.take(cols, rows_g, axis=1).T, cos_back, terms)
     return lobe, d, spec
 
 

@@ -366,7 +366,7 @@ def test_fresnel_bound_is_tighter_away_from_grazing(monkeypatch):
                   omni_spot_cos_half=np.full(p * K, -2, np.float32), omni_spot_blend=np.zeros(p * K, np.float32))
     _check("omni", pts, new, lights, K, intensity, NodeTable(bmin, bmax, intensity), np.arange(p))
     monkeypatch.setattr(bounds, "ggx_fresnel_bound",
-                        lambda t, cos_back: np.maximum(t[:, 2:5], 0) + t[:, 5:8] + t[:, 8:11])
+                        lambda t, cos_back, terms=None: np.maximum(t[:, 2:5], 0) + t[:, 5:8] + t[:, 8:11])
     old = upper_bound_mg("omni", pts, None, bmin, bmax)
     lit = old.max(1) > 0
     assert lit.mean() > 0.5
