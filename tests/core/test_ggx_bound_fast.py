@@ -15,7 +15,7 @@ from test_bounds import random_boxes
 from test_microfacet import ggx_points
 
 
-# --- the formulation before (main 9ecf494), the reference ------------------
+# --- the formulation before (main 8b60e04), the reference ------------------
 
 def old_fresnel_bound(t, cos_back_ub):
     c_lo, s5, g6 = bounds.fresnel_interval(cos_back_ub)
@@ -135,7 +135,7 @@ def test_fresnel_bound_equals_the_rows_of_three(keep):
 CASES = [(keep, None, False, False) for keep in sorted(KEEP)] + [
     ("all", (microfacet.DIST_GGX, microfacet.DIST_BECKMANN, microfacet.DIST_ASHIKHMIN_SHIRLEY), False, False),
     ("A", (microfacet.DIST_GGX, microfacet.DIST_ASHIKHMIN_SHIRLEY), False, False),
-    ("C", (microfacet.DIST_GGX_TRANSMISSION,), False, False),
+    ("C", (microfacet.DIST_GGX_TRANSMISSION, microfacet.DIST_BECKMANN_TRANSMISSION), False, False),
     ("A", None, True, False), ("AB", None, True, False), ("A", None, False, True)]
 
 
