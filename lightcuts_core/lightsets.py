@@ -20,6 +20,7 @@ object and adds to no light group):
 | ``light_group_names`` | tuple of G str | the light groups (their passes: ``RenderResult.light_groups``) |
 | ``world_light_group`` | int | the group whose pass holds the world background the camera sees (-1: none) |
 | ``vpl_light_group`` | (n_vpl,) int32 | the light group of each VPL's light (``vpl_groups``; -1 none), None without groups |
+| ``vpl_level`` | (n_vpl,) int32 | the clamp compensation's level whose points each VPL lights (0: the camera points; l: a copy of a VPL of depth <= k - l, ``_with_vpl_levels``), None: every point sees every VPL |
 
 O is the number of objects (``Scene.object_names``; 1 without objects).
 
