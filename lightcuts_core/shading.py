@@ -38,7 +38,7 @@ import dataclasses
 
 import numpy as np
 
-from .sphere_lights import apply_factors as apply_sphere_factors, inside_disk, soft_falloff_rays
+from .sphere_lights import apply_factors as apply_sphere_factors, inside_disk, reach_table, soft_falloff_rays
 
 # Rec. 709 luminance weights, Y = 0.2126 R + 0.7152 G + 0.0722 B (the one
 # home of these numbers: docs/ARCHITECTURE.md, "Conventions"), in float64
@@ -875,7 +875,8 @@ def _fast_lights(kind, lights) -> _FastLights:
         table = _light_table(lights, ("omni_position", "omni_spot_cos_half"), 4)
         all_cos_half = _light_array(lights, "omni_spot_cos_half")
         return _FastLights(kind, lights, table, any_spot=bool((all_cos_half >= -1).any()))
-    table = _light_table(lights, ("oriented_position", "oriented_normal"), 8)
+    # (column 6: the reach of Soft Falloff spheres' disk map, sphere_lights.reach_table)
+    table = reach_table(lights, _light_table(lights, ("oriented_position", "oriented_normal"), 8))
     clamp = vpl_clamp(lights)
     return _FastLights(kind, lights, table, vpl_start=_vpl_start(lights),
                        clamp=None if clamp is None else clamp[1])
@@ -1002,7 +1003,7 @@ def _eval_mg_block(points, point_idx, fl, light_idx, mg, wi, dist):
     g = np.multiply(inv_d, inv_d, out=inv_d)
     # points inside a Soft Falloff sphere: the pair stands for a point of Cycles' disk (sphere_lights.inside_disk)
     inside = None if fl.kind == "omni" else inside_disk(wx, wy, wz, dist, g, geo, lrows, lrows[:, 3:6],
-                                                        fl.lights, light_idx)
+                                                        fl.lights, light_idx, reach=lrows[:, 6])
     # receiver cosine dot(n_s, wi) (clamped to max(0, .) below)
     cos_i = geo[:, 3] * wx
     np.multiply(geo[:, 4], wy, out=t)

@@ -78,6 +78,7 @@ class FactorTable:
     spot: np.ndarray | None
     owned: np.ndarray
     map_r: np.ndarray | None = None     # (Nf+1,) the disk map's radius (_inside): soft_r x DISK_MAP(_SPOT)
+    reach: np.ndarray | None = None     # (Nf+1,) soft_r + map_r: |y - x| below it may be a disk pair (-1: never)
 
     @property
     def n(self) -> int:
@@ -127,7 +128,8 @@ def factor_table(lights) -> FactorTable | None:
         if soft_r is not None:
             with_cone = np.zeros(n + 1, bool) if spot is None else spot[:, 0] >= -1
             map_r = soft_r * np.where(with_cone, DISK_MAP_SPOT, DISK_MAP).astype(np.float32)
-        out = FactorTable(soft_r, spot, owned, map_r)
+        reach = None if map_r is None else np.where(soft_r > 0, soft_r + map_r, -1).astype(np.float32)
+        out = FactorTable(soft_r, spot, owned, map_r, reach)
     if len(_TABLES) > 8:
         _TABLES.clear()
     _TABLES[id(arrays[0])] = (arrays, out)
@@ -392,7 +394,32 @@ def _disk_points(x, y, ny, r):
     return w.astype(np.float32), t.astype(np.float32), (d[:, 0] / np.maximum(t, 1e-300)).astype(np.float32)
 
 
-def inside_disk(wx, wy, wz, dist, g, x, y, ny, lights, light_idx):
+_REACH: dict = {}   # id(oriented light table) -> (table, FactorTable, table with the reach column)
+
+
+def reach_table(lights, table) -> np.ndarray:
+    """shading's (N, 8) oriented light table [position, normal, 0, 0] with
+    column 6 set to FactorTable.reach (-1 for the lights without Soft
+    Falloff), so that inside_disk's first test costs no gather of its own
+    (the table's rows are gathered per pair anyway); the table itself when
+    no light has Soft Falloff. Cached per table and factor table."""
+    ft = factor_table(lights)
+    if ft is None or ft.reach is None:
+        return table
+    hit = _REACH.get(id(table))
+    if hit is not None and hit[0] is table and hit[1] is ft:
+        return hit[2]
+    out = table.copy()
+    out[:, 6] = -1
+    n = min(ft.n, out.shape[0])
+    out[:n, 6] = ft.reach[:n]
+    if len(_REACH) > 8:
+        _REACH.clear()
+    _REACH[id(table)] = (table, ft, out)
+    return out
+
+
+def inside_disk(wx, wy, wz, dist, g, x, y, ny, lights, light_idx, reach=None):
     """Shading points inside a Soft Falloff sphere (|x - c| < r): Cycles'
     disk still lights them (point.h: the disk of radius r through c facing
     x, of the sphere's radiance L; from inside it fills the cone sin^2 =
@@ -404,22 +431,23 @@ def inside_disk(wx, wy, wz, dist, g, x, y, ny, lights, light_idx):
     (4 t^2) (t = |y' - x|, cos_d = d / t). In place on the pair columns
     (R,) float32 wx, wy, wz (unit x -> y), dist (|y - x|), g (1 / dist^2,
     set to 1 / (4 t^2)); x, y, ny (R, >=3) the points' positions, the
-    lights' positions and normals. Returns (rows (I,), cos_d (I,)) to
+    lights' positions and normals; reach (R,) or None: the pairs'
+    FactorTable.reach (reach_table's column 6). Returns (rows (I,), cos_d (I,)) to
     replace the emitter cosine of (then apply_factors(inside=rows)), or
     None. A cut's bound of such pairs: <= M_ub / (4 d^2) (t >= d; bounds.py,
     soft_ball)."""
     ft = factor_table(lights)
     if ft is None or ft.soft_r is None or not light_idx.size:
         return None
-    idx = np.minimum(light_idx, ft.n)
-    r = np.take(ft.soft_r, idx)
-    rk = np.take(ft.map_r, idx)
-    # (|c - x| < rk needs |y - x| < r + rk)
-    cand = np.flatnonzero(dist < r + rk)
+    # (|c - x| < rk needs |y - x| < r + rk = reach)
+    if reach is None:
+        reach = np.take(ft.reach, np.minimum(light_idx, ft.n))
+    cand = np.flatnonzero(dist < reach)
     if not cand.size:
         return None
-    rc = np.take(r, cand)
-    rkc = np.take(rk, cand)
+    ic = np.minimum(np.take(light_idx, cand), ft.n)
+    rc = np.take(ft.soft_r, ic)
+    rkc = np.take(ft.map_r, ic)
     xc = np.take(x, cand, axis=0)[:, :3]
     yc = np.take(y, cand, axis=0)[:, :3]
     nc = np.take(ny, cand, axis=0)[:, :3]
