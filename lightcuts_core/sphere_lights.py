@@ -332,7 +332,7 @@ def _horizon_rows(g, wx, wy, wz, dist, r, dc2, r2, lights, light_idx, normal, li
     h -= q
     d2 = np.take(dc2, rows)
     keep = np.abs(h) < rr
-    keep &= d2 > np.take(r2, rows)                          # (x inside the sphere: no light reaches it)
+    keep &= d2 > np.take(r2, rows)                          # (x inside the sphere: the disk's pairs, inside_disk)
     if not keep.all():
         rows, h, d2, rr = rows[keep], h[keep], d2[keep], rr[keep]
         if not rows.size:

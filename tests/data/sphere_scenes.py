@@ -55,9 +55,9 @@ def build_sphere_horizon_scene():
     the boxes: the sphere crosses the floor, so for every floor point part
     of it is below the tangent plane (the horizon case of
     lightcuts_core.sphere_lights.horizon_factor). Floor points within r of
-    the centre are inside the sphere (the engine's oriented lights all face
-    away from them, Cycles' disk lights them: tests/addon/test_sphere_light.py
-    leaves them out)."""
+    the centre are inside the sphere (Cycles' disk lights them; the engine's
+    oriented lights all face away from them and stand for the disk's points
+    there: sphere_lights.inside_disk)."""
     scene = build_sphere_scene(soft=True)
     for name in ("PointExposure", "PointTemperature"):
         bpy.data.objects.remove(bpy.data.objects[name], do_unlink=True)
