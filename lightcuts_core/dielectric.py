@@ -72,20 +72,36 @@ _EAVG_SLICES: dict = {}   # (inverse, z index) -> (16 rough,) E_avg
 # 0.3% (tests/core/test_dielectric.py; a D cos-distributed 512 x 32 grid
 # was 1.1% off at roughness 0.8, mu 0.2, leaving the glass)
 _G = 64
+# glass_albedo's (K,) pairs in runs of this many, G x G samples each: a
+# run's temporaries peak at 3.5 MiB (4 x 4,096 samples; a table slice's 256
+# pairs at once: 225 MiB), the same CPU time
+ALBEDO_RUN_PAIRS = 4
 
 
 def glass_albedo(rough, mu, eta) -> np.ndarray:
     """(K,) E_glass (rough, mu, eta (K,)): the mean over the view's visible
     normals of F G2/G1 (reflection above the surface) + (1 - F) G2/G1
-    (refraction below it), F = F_d(wo.h, eta)."""
+    (refraction below it), F = F_d(wo.h, eta). Each pair's mean is its own
+    (the same values in runs of ALBEDO_RUN_PAIRS pairs as all at once)."""
+    rough = np.asarray(rough, np.float64).reshape(-1)
+    mu = np.broadcast_to(np.asarray(mu, np.float64).reshape(-1), rough.shape)
+    eta = np.broadcast_to(np.asarray(eta, np.float64).reshape(-1), rough.shape)
+    out = np.empty(rough.size)
+    for i in range(0, rough.size, ALBEDO_RUN_PAIRS):
+        run = slice(i, i + ALBEDO_RUN_PAIRS)
+        out[run] = _glass_albedo_run(rough[run], mu[run], eta[run])
+    return out
+
+
+def _glass_albedo_run(rough, mu, eta) -> np.ndarray:
+    """(K,) glass_albedo of K pairs at once: K G^2 samples."""
     from .microfacet import reflection_weight, sample_vndf
-    rough = np.asarray(rough, np.float64)
     k = rough.size
     g = (np.arange(_G) + 0.5) / _G
     u1, u2 = (np.tile(x.ravel(), k) for x in np.meshgrid(g, g))
     a2 = np.repeat(np.maximum(rough ** 4, 1e-12), _G * _G)
-    m = np.repeat(np.maximum(np.asarray(mu, np.float64), 1e-4), _G * _G)
-    e = np.repeat(np.asarray(eta, np.float64), _G * _G)
+    m = np.repeat(np.maximum(mu, 1e-4), _G * _G)
+    e = np.repeat(eta, _G * _G)
     wo = np.stack([np.sqrt(1 - m * m), np.zeros_like(m), m], axis=1)
     h = sample_vndf(wo, np.sqrt(a2), u1, u2)
     c = (wo * h).sum(1)

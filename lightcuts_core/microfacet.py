@@ -158,6 +158,20 @@ def _remap_s(rough, mu, eta):
     return np.clip(np.where(ok, vndf * s, 0.0).mean(axis=(1, 2)), 0, 1)
 
 
+# the tables' (K,) pairs in runs of this many (32 x 2,048 quadrature samples:
+# the E table's build peaks at 3.6 MiB; its 1,024 pairs at once: 114 MiB)
+TABLE_RUN_PAIRS = 32
+
+
+def _in_runs(quadrature, *pairs) -> np.ndarray:
+    """(K,) quadrature(*pairs) over the (K,) pairs in runs of TABLE_RUN_PAIRS
+    (each pair's mean is its own: the same values as all at once)."""
+    out = np.empty(np.asarray(pairs[0]).size)
+    for i in range(0, out.size, TABLE_RUN_PAIRS):
+        out[i:i + TABLE_RUN_PAIRS] = quadrature(*(np.asarray(p)[i:i + TABLE_RUN_PAIRS] for p in pairs))
+    return out
+
+
 _E_TABLE = None         # (32 mu, 32 rough)
 _EAVG_TABLE = None      # (32 rough,)
 _S_TABLES: dict = {}    # z index -> (16 mu, 16 rough)
@@ -172,7 +186,7 @@ def _e_tables():
     if _E_TABLE is None:
         r = _grid(32)
         rr, mm = np.meshgrid(r, r)                     # rows: mu, columns: rough
-        _E_TABLE = _albedo(rr.ravel(), mm.ravel()).reshape(32, 32)
+        _E_TABLE = _in_runs(_albedo, rr.ravel(), mm.ravel()).reshape(32, 32)
         # E_avg = int 2 mu E(mu) dmu (trapezoids over the table's mu)
         mu = np.arange(32) / 31
         f = 2 * mu[:, None] * _E_TABLE
@@ -217,7 +231,7 @@ def _s_slice(k):
         eta = float(ior_from_f0(z ** 4))            # Cycles' ior_parametrization: F0 = z^4
         r = _grid(16)
         rr, mm = np.meshgrid(r, r)
-        tab = _remap_s(rr.ravel(), mm.ravel(), np.full(rr.size, eta)).reshape(16, 16)
+        tab = _in_runs(_remap_s, rr.ravel(), mm.ravel(), np.full(rr.size, eta)).reshape(16, 16)
         _S_TABLES[k] = tab
     return tab
 

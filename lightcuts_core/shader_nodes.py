@@ -295,10 +295,13 @@ class Bundle:
         front = np.einsum("ij,ij->i", np.asarray(ctx.geo_normal, np.float32), ctx.incoming) >= 0
         eta = np.where(front, ior, 1.0 / np.maximum(ior, 1e-6))
         mu = np.clip(np.abs(np.einsum("ij,ij->i", normal, ctx.incoming)), 0, 1)
-        if multiscatter:
-            w = dielectric.glass_weight(rough, mu, eta, refraction if fss is None else fss)
-        else:
-            w = np.ones((rough.size, 3))
+        w = np.ones((rough.size, 3))
+        # W only where the glass has a weight (its lobes are W x 0 = 0 elsewhere,
+        # e.g. a Principled BSDF of Transmission 0: no glass table built for it)
+        glass = (r1 > 0) & (np.any(refraction != 0, axis=1) | np.any(reflection != 0, axis=1))
+        if multiscatter and glass.any():
+            w[glass] = dielectric.glass_weight(rough[glass], mu[glass], eta[glass],
+                                               (refraction if fss is None else np.asarray(fss))[glass])
         w = (w * r1[:, None]).astype(np.float32)
         zero = np.zeros_like(refraction)
         # R = (1 - k) + k F_d: A = W (1 - k) reflection, C = W k reflection
