@@ -114,6 +114,27 @@ def _horizon_render(patch=None, build=None):
     return record
 
 
+def _horizon_comparison(ref_name, render, centre):
+    """A horizon scene rendered (render()) against its Cycles reference:
+    (record, dc (H,W) floor distance to the light's centre, yr (H,W) the
+    reference's luminance, lit (H,W) the lit pixels outside 1.1 r, ring
+    (H,W) those of them within 1 m, rel(record) -> (|relative error| (H,W),
+    bias over lit))."""
+    ref = _reference(ref_name)
+    record = render()
+    dc = _floor_distance(record, centre)
+    lum = check_units.LUMINANCE
+    yr = ref @ lum
+    lit = (yr > 0.01 * yr.mean()) & (dc > 1.1 * sphere_scenes.RADIUS)
+    ring = lit & (dc < 1.0)
+
+    def rel(rec):
+        y = rec["result"].radiance.astype(np.float64) @ lum
+        return np.abs(y - yr) / np.maximum(yr, 1e-12), (y[lit] - yr[lit]).sum() / yr[lit].sum()
+
+    return record, dc, yr, lit, ring, rel
+
+
 def test_soft_falloff_on_the_horizon_matches_cycles(addon):
     """PointWarm alone with Soft Falloff, r 0.3 m, its centre 0.1 m above
     the floor (sphere_scenes.build_sphere_horizon_scene): the sphere
@@ -129,19 +150,9 @@ def test_soft_falloff_on_the_horizon_matches_cycles(addon):
     0.90%: mean <= 0.6%, max <= 1.5%. With d^2/(d^2+r^2) everywhere (the
     factor before) the ring's max is > 10%; with the sphere's rays beyond
     r / SOFT_RAY_MIN (no cut test) the p95 is > 2x the bound."""
-    ref = _reference("sphere_horizon")
-    r = sphere_scenes.RADIUS
-    record = _horizon_render()
-    dc = _floor_distance(record, sphere_scenes.HORIZON_CENTRE)
-    lum = check_units.LUMINANCE
-    yr = ref @ lum
-    lit = (yr > 0.01 * yr.mean()) & (dc > 1.1 * r)
-    ring = lit & (dc < 1.0)
-
-    def rel(rec):
-        y = rec["result"].radiance.astype(np.float64) @ lum
-        return np.abs(y - yr) / np.maximum(yr, 1e-12), (y[lit] - yr[lit]).sum() / yr[lit].sum()
-
+    record, dc, yr, lit, ring, rel = _horizon_comparison("sphere_horizon", _horizon_render,
+                                                         sphere_scenes.HORIZON_CENTRE)
+    r, lum = sphere_scenes.RADIUS, check_units.LUMINANCE
     err, bias = rel(record)
     before, _ = rel(_horizon_render({"_horizon_rows": lambda *a, **k: None}))
     uncut, _ = rel(_horizon_render({"cut_rows": lambda *a, **k: None}))
@@ -207,19 +218,9 @@ def test_spot_radius_with_soft_falloff_on_the_horizon_matches_cycles(addon):
     lights above x's horizon, whose disk images do not span the cone as the
     disk's clipped part does): the ring max must be > 20% there. With the
     cone from the sphere's points instead the p95 is > 3x."""
-    ref = _reference("spot_horizon")
-    r = sphere_scenes.RADIUS
-    record = _spot_horizon_render()
-    dc = _floor_distance(record, sphere_scenes.SPOT_HORIZON_CENTRE)
-    lum = check_units.LUMINANCE
-    yr = ref @ lum
-    lit = (yr > 0.01 * yr.mean()) & (dc > 1.1 * r)
-    ring = lit & (dc < 1.0)
-
-    def rel(rec):
-        y = rec["result"].radiance.astype(np.float64) @ lum
-        return np.abs(y - yr) / np.maximum(yr, 1e-12), (y[lit] - yr[lit]).sum() / yr[lit].sum()
-
+    record, dc, yr, lit, ring, rel = _horizon_comparison("spot_horizon", _spot_horizon_render,
+                                                         sphere_scenes.SPOT_HORIZON_CENTRE)
+    r, lum = sphere_scenes.RADIUS, check_units.LUMINANCE
     err, bias = rel(record)
     sphere_cone, _ = rel(_spot_horizon_render({"_disk_cos_axis": lambda *a, **k: None}))
     from lightcuts_core import sphere_lights

@@ -616,17 +616,10 @@ def test_points_inside_a_soft_sphere_get_the_disk():
         assert want.min() > 0.1 * L
 
 
-def test_tree_bounds_hold_inside_and_near_the_soft_sphere():
-    """Every node of the light forest over the sunk sphere bounds the
-    shaded M*G of each oriented light below it (the disk's pairs,
-    sphere_lights.inside_disk) at floor points inside the sphere and just
-    outside it, and a glossy point; the error bounds (NodeTable) too."""
-    from lightcuts_core.bounds import NodeTable, error_bound, upper_bound_mg
-    from lightcuts_core.lightforest import LightForest
-    from lightcuts_core.shading import LUMINANCE
-    scene = _floor_sphere_scene()
-    forest = LightForest.build(scene, seed=0)
-    assert forest.soft_ball is not None
+def _oriented_ancestors(forest):
+    """Every (node, leaf below it) pair of the forest's oriented trees:
+    (anc (Q,) node indices, leaf (Q,) leaf indices), each leaf with itself
+    and every ancestor up to its root."""
     oriented = np.flatnonzero(forest.kind == 1)
     parent = np.full(forest.rep.shape[0], -1)
     inner = oriented[~forest.leaf[oriented]]
@@ -640,7 +633,21 @@ def test_tree_bounds_hold_inside_and_near_the_soft_sphere():
         anc.append(up[keep])
         leaf.append(leaves[keep])
         leaves, up = leaves[keep], parent[up[keep]]
-    anc, leaf = np.concatenate(anc), np.concatenate(leaf)
+    return np.concatenate(anc), np.concatenate(leaf)
+
+
+def test_tree_bounds_hold_inside_and_near_the_soft_sphere():
+    """Every node of the light forest over the sunk sphere bounds the
+    shaded M*G of each oriented light below it (the disk's pairs,
+    sphere_lights.inside_disk) at floor points inside the sphere and just
+    outside it, and a glossy point; the error bounds (NodeTable) too."""
+    from lightcuts_core.bounds import NodeTable, error_bound, upper_bound_mg
+    from lightcuts_core.lightforest import LightForest
+    from lightcuts_core.shading import LUMINANCE
+    scene = _floor_sphere_scene()
+    forest = LightForest.build(scene, seed=0)
+    assert forest.soft_ball is not None
+    anc, leaf = _oriented_ancestors(forest)
     ang = np.linspace(0, 2 * math.pi, 5, endpoint=False)
     xy = [(0.8 + s * math.cos(a), 0.2 + s * math.sin(a)) for s in (0.0, 0.1, 0.25, 0.33, 0.345, 0.35, 0.4)
           for a in ang]
@@ -720,20 +727,7 @@ def test_tree_bounds_hold_near_a_soft_spot_sphere():
     from lightcuts_core.sphere_lights import DISK_MAP_SPOT
     scene = _floor_spot_scene()
     forest = LightForest.build(scene, seed=0)
-    oriented = np.flatnonzero(forest.kind == 1)
-    parent = np.full(forest.rep.shape[0], -1)
-    inner = oriented[~forest.leaf[oriented]]
-    parent[forest.shared[inner]] = inner
-    parent[forest.other[inner]] = inner
-    leaves = oriented[forest.leaf[oriented]]
-    anc, leaf = [leaves], [leaves]
-    up = parent[leaves]
-    while (up >= 0).any():
-        keep = up >= 0
-        anc.append(up[keep])
-        leaf.append(leaves[keep])
-        leaves, up = leaves[keep], parent[up[keep]]
-    anc, leaf = np.concatenate(anc), np.concatenate(leaf)
+    anc, leaf = _oriented_ancestors(forest)
     r = 0.3
     ang = np.linspace(0, 2 * math.pi, 9, endpoint=False)
     xy = [(0.3 + s * r * math.cos(a), s * r * math.sin(a)) for s in (0.5, 0.9, 1.2, 1.6, 0.98 * float(DISK_MAP_SPOT), 2.5)
