@@ -10,7 +10,10 @@ process, the set-up's block of shared memory: one copy for every
 process) instead of embreex's ``TriangleMesh`` copy, 60 B per triangle
 (16-byte vertices and corner indices) filled element by element (~10 s per
 million triangles); the BVH and its hits are the same (the same vertex
-values; docs/PERFORMANCE.md, "Memory and scale").
+values; docs/PERFORMANCE.md, "Memory and scale"). Their corner indices
+(T,3) uint32 3t + c are the same for every process: one array per process
+(``corner_indices``), and a worker's tracer reads the parent's from the
+set-up's shared block (workers.WorkerSetup.tri_corners).
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ import mmap
 import os
 import threading
 import time
+import weakref
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -130,20 +134,48 @@ def _readable_vertices(tri_vertices: np.ndarray) -> np.ndarray:
     return padded
 
 
-def _shared_mesh(scene, device, tri_vertices: np.ndarray):
+_CORNERS = weakref.WeakValueDictionary()   # T -> the (T,3) corner indices some tracer holds
+
+
+def corner_indices(n_triangles: int) -> np.ndarray:
+    """(T,3) uint32 read-only corner indices 3t + c of T triangles' (T,3,3)
+    vertices (Embree's index buffer): one array for every tracer of this
+    process that holds it (12 B per triangle, 28 MiB for the night city)."""
+    n = int(n_triangles)
+    corners = _CORNERS.get(n)
+    if corners is None:
+        corners = np.arange(3 * n, dtype=np.uint32).reshape(-1, 3)   # (T,3) corner c of t: 3t + c
+        corners.flags.writeable = False
+        _CORNERS[n] = corners
+    return corners
+
+
+def _usable_corners(corners, n_triangles: int) -> bool:
+    """Whether given corner indices can be Embree's index buffer of T
+    triangles: (T,3) uint32 C-contiguous, 3t + c at the first and last
+    triangle (made by corner_indices; a worker's, from the set-up)."""
+    return (isinstance(corners, np.ndarray) and corners.shape == (n_triangles, 3) and corners.dtype == np.uint32
+            and corners.flags.c_contiguous and n_triangles > 0 and corners[0].tolist() == [0, 1, 2]
+            and corners[-1].tolist() == [3 * n_triangles - 3, 3 * n_triangles - 2, 3 * n_triangles - 1])
+
+
+def _shared_mesh(scene, device, tri_vertices: np.ndarray, corners=None):
     """Attach the triangles (T,3,3) float32 C-contiguous to the embreex
     scene (not yet committed) as one Embree triangle geometry over shared
     buffers: the vertices read in place, corner indices (T,3) uint32
-    3t + j. Returns what Embree reads (kept for the scene's life: the
-    vertices' array and the indices), or None when the library or the
-    handles cannot be had (the caller builds embreex's TriangleMesh)."""
+    3t + j (`corners` when usable, e.g. a view of the set-up's shared
+    block in a worker; else corner_indices). Returns what Embree reads
+    (kept for the scene's life: the vertices' array and the indices), or
+    None when the library or the handles cannot be had (the caller builds
+    embreex's TriangleMesh)."""
     handles = _handles(scene, device) if tri_vertices.shape[0] else None
     if handles is None:
         return None
     scene_h, device_h = handles
     lib = _embree_library()
     vertices = _readable_vertices(tri_vertices)
-    corners = np.arange(3 * tri_vertices.shape[0], dtype=np.uint32).reshape(-1, 3)   # (T,3) corner c of t: 3t + c
+    if not _usable_corners(corners, tri_vertices.shape[0]):
+        corners = corner_indices(tri_vertices.shape[0])
     geom = lib.rtcNewGeometry(device_h, _RTC_GEOMETRY_TYPE_TRIANGLE)
     if not geom:
         return None
@@ -178,12 +210,15 @@ class Hits:
 class Tracer:
     """Embree scene over the triangles of a Scene (T,3,3 float32)."""
 
-    def __init__(self, tri_vertices: np.ndarray, threads: int | None = None, robust: bool = True):
+    def __init__(self, tri_vertices: np.ndarray, threads: int | None = None, robust: bool = True,
+                 corners: np.ndarray | None = None):
+        """corners: the (T,3) uint32 corner indices to hand Embree (a view
+        of the set-up's shared block in a worker; None: corner_indices)."""
         device = rtc.EmbreeDevice()
         self._scene = rtcs.EmbreeScene(device, robust=robust)
         self.tri_vertices = np.ascontiguousarray(tri_vertices, np.float32)  # (lightsets.subset_tracer)
         # (Embree reads these buffers for the scene's life; embreex's mesh: its copy)
-        self._mesh = _shared_mesh(self._scene, device, self.tri_vertices) if SHARED_VERTICES else None
+        self._mesh = _shared_mesh(self._scene, device, self.tri_vertices, corners) if SHARED_VERTICES else None
         if self._mesh is None:
             self._mesh = TriangleMesh(self._scene, self.tri_vertices)
         self.threads = threads or default_threads()

@@ -111,6 +111,10 @@ class WorkerSetup:
     full_visibility: object = None
     offset_scale: float = 0.0
     refiner: object = None
+    # (T,3) uint32 Embree's corner indices 3t + c (raytrace.corner_indices),
+    # put in by pickle_setup when the set-up goes through shared memory: the
+    # workers' tracers read the block's one copy instead of one each
+    tri_corners: object = None
 
     def nbytes(self) -> int:
         """Bytes of the arrays one copy holds (the parts' array fields)."""
@@ -166,6 +170,9 @@ def pickle_setup(setup: WorkerSetup, shared: bool | None = None):
     try:
         if shared:
             try:
+                if setup.tri_corners is None and getattr(setup.scene, "tri_vertices", None) is not None:
+                    from .raytrace import corner_indices   # (the parent's tracer's array while it lives)
+                    setup = dataclasses.replace(setup, tri_corners=corner_indices(setup.scene.tri_vertices.shape[0]))
                 packed = shared_arrays.SharedPickle(setup)
                 return ("setup", packed.payload), packed
             except Exception:   # noqa: BLE001
@@ -562,7 +569,7 @@ def _load_setup(setup, tracer_type) -> tuple:
     from . import shared_arrays
     if isinstance(setup, bytes):
         setup = shared_arrays.loads(setup)
-    return tracer_type(setup.scene.tri_vertices, threads=1), setup
+    return tracer_type(setup.scene.tri_vertices, threads=1, corners=setup.tri_corners), setup
 
 
 def _tile_reply(state, i: int, task: TileTask, earlier) -> tuple:

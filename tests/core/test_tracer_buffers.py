@@ -65,3 +65,46 @@ def test_vertices_ending_on_a_page_are_padded(monkeypatch):
     assert ro[0]._mesh[0].ctypes.data == view.ctypes.data
     _same(ro, _trace(view, False, monkeypatch))
     del padded, kept, tris
+
+
+def test_corner_indices_one_array_per_process_and_the_workers_from_the_block(monkeypatch):
+    """Embree's (T,3) corner indices 3t + c are one array for every tracer
+    of a process (raytrace.corner_indices), and a worker's tracer reads the
+    set-up's shared block's (workers.pickle_setup puts them in; the hits
+    those of the copy). Fails before: every tracer made its own."""
+    from lightcuts_core import shared_arrays, testscenes, workers
+    monkeypatch.setattr(raytrace, "SHARED_VERTICES", True)
+    tris = _triangles(30_000)
+    a, b = raytrace.Tracer(tris, threads=1), raytrace.Tracer(tris.copy(), threads=1)
+    assert a._mesh[1] is b._mesh[1] is raytrace.corner_indices(len(tris))
+    assert np.array_equal(a._mesh[1], np.arange(3 * len(tris)).reshape(-1, 3))
+    assert not a._mesh[1].flags.writeable
+    # wrong ones are not used: a tracer of other triangles makes its own
+    c = raytrace.Tracer(tris[:100], threads=1, corners=a._mesh[1])
+    assert c._mesh[1].shape == (100, 3) and c._mesh[1] is not a._mesh[1]
+    # the worker's side, in this process: the set-up through shared memory
+    scene = testscenes.room_with_point_lights(50, 16, 12)
+    monkeypatch.setattr(shared_arrays, "SHARED_MIN_BYTES", 1024)   # (the room's 120 triangles: 1,440 B)
+    parent = raytrace.Tracer(scene.tri_vertices, threads=1)
+    from lightcuts_core.render import Renderer
+    renderer = Renderer(scene, threads=1)
+    try:
+        message, packed = workers.pickle_setup(workers.WorkerSetup(scene, renderer.forest), shared=True)
+        try:
+            tracer, setup = workers._load_setup(message[1], raytrace.Tracer)
+            corners = tracer._mesh[1]
+            assert shared_arrays.shared_bytes(corners) == corners.nbytes == 12 * scene.tri_vertices.shape[0]
+            assert np.array_equal(corners, parent._mesh[1])
+            o, d = _rays(20_000)
+            mine, theirs = parent.intersect(o, d), tracer.intersect(o, d)
+            for f in ("tri", "t", "u", "v"):
+                assert np.array_equal(getattr(mine, f), getattr(theirs, f)), f
+            assert (mine.tri >= 0).any()
+            tracer.close()
+            del tracer, setup, corners
+        finally:
+            shared_arrays.release()
+            packed.close()
+    finally:
+        renderer.close()
+        parent.close()
