@@ -70,11 +70,11 @@ from tools.bench.cycles_reference import cycles_settings as _cycles_settings
 KINDS = ("glass_sphere", "glass_pane", "mirror", "metal", "leaf", "screen", "glossy_sky", "leaf_texture",
          "sphere_mirror", "glossy_env", "sun_mirror", "glossy_floor", "rough_glass_pane", "rough_glass_sphere",
          "refraction_pane", "tinted_glass_pane", "rough_refraction_pane",
-         "beckmann_glass_pane")
-# Built and measured (tools/bench/bench_rough_glass.py) but not matched by
-# test_specular_cycles: the lamp's light through the rough glass's BTDF is
-# not rendered yet (a warning says so)
-PENDING_KINDS = ("rough_glass_backlit",)
+         "beckmann_glass_pane", "rough_glass_backlit")
+# Built but not matched by test_specular_cycles (none now: rough_glass_backlit,
+# the lamp's light through the rough glass's BTDF, is matched since its
+# transmission lobe, lightcuts_core/dielectric.py)
+PENDING_KINDS = ()
 # (the rough glass's roughness)
 ROUGH_GLASS = 0.3
 WIDTH, HEIGHT = 80, 60

@@ -4,8 +4,9 @@ The scenes of specular_scenes.py (glass sphere, glass pane, mirror, a
 roughness-0.05 metal reflecting an area light, an alpha card, a leaf cut out
 of an image texture's alpha, an emissive
 screen seen directly and in a mirror, a roughness-0.3 cube under a sky and a
-5 degree sun, a roughness-0.3 glass pane and sphere, Refraction BSDF pane and
-Beckmann glass pane: lightcuts_core/dielectric.py) rendered by the Lightcuts engine (pixel-centre sampling, spp 1,
+5 degree sun, a roughness-0.3 glass pane and sphere, Refraction BSDF pane,
+Beckmann glass pane and the rough pane with a lamp behind it, lit through
+its BTDF: lightcuts_core/dielectric.py) rendered by the Lightcuts engine (pixel-centre sampling, spp 1,
 the scene's Light Paths limits) against tests/data/cycles_spec_<kind>.exr
 (tests/data/make_specular_refs.py). Over the pixels whose reference
 luminance exceeds 1% of the mean:
@@ -76,8 +77,11 @@ MAX_BIAS = {"refraction_pane": 0.005, "tinted_glass_pane": 0.003, "rough_refract
 # Cycles' brightest pixel 2.14 (docs/MATERIALS.md, Beckmann glass)
 SPIKE_SKIP_ROWS = {"beckmann_glass_pane": (47,)}
 # rough_refraction_pane: the pane's light is all sampled refraction (no
-# reflection lobe lit by Lightcuts beside it): 3.14% at 32, 2.45% at 64
-GLOSSY_SAMPLES = {"glossy_floor": 32, "rough_glass_pane": 32, "rough_glass_sphere": 32, "rough_glass_backlit": 32,
+# reflection lobe lit by Lightcuts beside it): 3.14% at 32, 2.45% at 64;
+# rough_glass_backlit: the lamp's glow is the pane's far face lit through its
+# transmission lobe at the ends of each pixel's refraction rays: 3.34% at
+# 32, 1.98% at 64 (its reference's own noise 2.33% rms)
+GLOSSY_SAMPLES = {"glossy_floor": 32, "rough_glass_pane": 32, "rough_glass_sphere": 32, "rough_glass_backlit": 64,
                   "rough_refraction_pane": 64, "beckmann_glass_pane": 32}
 
 
