@@ -373,7 +373,7 @@ def transmission_mg(t, n, wo, wx, wy, wz, cos_i, a2=None) -> np.ndarray:
     Beckmann D = exp(-tan^2 / a2) / (pi a2 cos^4) and approximate Lambda:
     M = eta^2 |wi.H'| |wo.H'| F D G2 / (n.wo |H'|^4)."""
     from .microfacet import DIST_BECKMANN_TRANSMISSION, fresnel, lambda_beckmann
-    from .shading import ONE, scale_rows
+    from .shading import ONE, half_vector_terms, scale_rows
     if a2 is None:
         a2 = np.ascontiguousarray(t[:, 0])
     eta = t[:, 1]
@@ -381,13 +381,7 @@ def transmission_mg(t, n, wo, wx, wy, wz, cos_i, a2=None) -> np.ndarray:
     hx = wo[:, 0] + eta * wx
     hy = wo[:, 1] + eta * wy
     hz = wo[:, 2] + eta * wz
-    nx, ny, nz = n[:, 0], n[:, 1], n[:, 2]
-    nh = nx * hx + ny * hy + nz * hz
-    cx = ny * hz - nz * hy
-    cy = nz * hx - nx * hz
-    cz = nx * hy - ny * hx
-    s2 = cx * cx + cy * cy + cz * cz
-    hh = hx * hx + hy * hy + hz * hz
+    nh, s2, hh = half_vector_terms(n, hx, hy, hz)
     den = a2 * nh * nh + s2
     woh = wo[:, 0] * hx + wo[:, 1] * hy + wo[:, 2] * hz          # wo.H'
     wih = wx * hx + wy * hy + wz * hz                            # wi.H'

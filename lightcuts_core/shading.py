@@ -552,6 +552,20 @@ def _ggx_columns(points):
     return cols, terms
 
 
+def half_vector_terms(n, hx, hy, hz):
+    """(n.H, |n x H|^2, |H|^2), each (R,), of unit normals n (R,3) and an
+    unnormalised half vector H = (hx, hy, hz): cos^2 = (n.H)^2 / |H|^2 and
+    sin^2 = |n x H|^2 / |H|^2 without the cancellation of 1 - cos^2 near a
+    lobe's peak (the GGX reflection's H = wi + wo, the BTDF's H' = wo +
+    eta wi: dielectric.transmission_mg)."""
+    nx, ny, nz = n[:, 0], n[:, 1], n[:, 2]
+    nh = nx * hx + ny * hy + nz * hz
+    cx = ny * hz - nz * hy
+    cy = nz * hx - nx * hz
+    cz = nx * hy - ny * hx
+    return nh, cx * cx + cy * cy + cz * cz, hx * hx + hy * hy + hz * hz
+
+
 def ggx_mg(t: np.ndarray, n: np.ndarray, wo: np.ndarray, wx, wy, wz, cos_i, a2=None,
            terms=(True, True, True)) -> np.ndarray:
     """GGX material term (R,3) float32, the light's cosine included
@@ -570,13 +584,7 @@ def ggx_mg(t: np.ndarray, n: np.ndarray, wo: np.ndarray, wx, wy, wz, cos_i, a2=N
     hx = wx + wo[:, 0]
     hy = wy + wo[:, 1]
     hz = wz + wo[:, 2]
-    nx, ny, nz = n[:, 0], n[:, 1], n[:, 2]
-    nh = nx * hx + ny * hy + nz * hz
-    cx = ny * hz - nz * hy
-    cy = nz * hx - nx * hz
-    cz = nx * hy - ny * hx
-    s2 = cx * cx + cy * cy + cz * cz
-    hh = hx * hx + hy * hy + hz * hz
+    nh, s2, hh = half_vector_terms(n, hx, hy, hz)
     # den = a2 (n.H)^2 + |n x H|^2 = |H|^2 (a2 cos^2 + sin^2)
     den = a2 * nh * nh + s2
     lit = (cos_i > 0) & (den > 0) & (t[:, 16] > 0)
