@@ -385,7 +385,8 @@ class PointCuts(CutRefinement):
                 # cannot settle are bounded exactly. (Not below a proven
                 # node: its error is upper - lower bound.) (inf * 0 = nan
                 # at a leaf: bounded exactly, to 0.)
-                err = np.multiply(ch_f[a:b, 2 + j], par[:, _ERR], out=rec[:, _ERR])
+                with np.errstate(invalid="ignore"):
+                    err = np.multiply(ch_f[a:b, 2 + j], par[:, _ERR], out=rec[:, _ERR])
                 np.less_equal(err, c_thr[a:b], out=settled[a:b, j])
                 # far above the threshold: refined next round on the
                 # inherited bound (lazy depth > 0)

@@ -27,10 +27,17 @@ def _assert_same(a, b):
         np.testing.assert_array_equal(a.indirect, b.indirect)
 
 
+# How long a restarted worker (a new process importing numpy, embreex, dask
+# and the engine) may take to join: generous, because a loaded machine (the
+# checkpoint run at load 13 on 2 cores took > 120 s) is not the engine's
+# failure. Not a timing assertion.
+WORKER_START_S = 600
+
+
 @pytest.fixture(scope="module")
 def client():
     c = cluster.connect(SCHEDULER)
-    c.wait_for_workers(2, timeout=120)
+    c.wait_for_workers(2, timeout=WORKER_START_S)
     yield c
     cluster.close_clients()  # (the rest of the suite runs without the local cluster's processes)
 
@@ -100,7 +107,7 @@ def test_a_killed_worker_tiles_rerun_elsewhere(client, scene, tmp_path):
     assert not res.warnings, res.warnings            # the cluster finished it, not a fallback to threads
     assert res.stats.tiles_done == res.stats.tiles == 48
     _assert_same(res, _local(scene, settings))
-    client.wait_for_workers(2, timeout=120)
+    client.wait_for_workers(2, timeout=WORKER_START_S)
     assert pids[killed[0]] not in _worker_pids(client).values()  # (it really died; its nanny started another)
 
 
@@ -120,7 +127,7 @@ def test_cancel_cancels_every_future_and_leaves_no_worker_busy(client, tmp_path,
     monkeypatch.setattr(cluster, "cancel_futures", spying)
     slow = testscenes.room_with_point_lights(3000, 48, 36)
     settings = RenderSettings(tile_size=24, reference=True, scheduler=SCHEDULER)
-    client.wait_for_workers(2, timeout=120)
+    client.wait_for_workers(2, timeout=WORKER_START_S)
     asked = []
 
     def cancel():
@@ -148,7 +155,7 @@ def test_cancel_cancels_every_future_and_leaves_no_worker_busy(client, tmp_path,
     time.sleep(0.5)
     running = client.run(cluster._running_keys, on_error="ignore")
     assert not any(isinstance(keys, list) and keys for keys in running.values()), running
-    client.wait_for_workers(2, timeout=120)
+    client.wait_for_workers(2, timeout=WORKER_START_S)
 
 
 class _FakeClient:
@@ -191,7 +198,7 @@ def _grids_built(client):
 
 
 def test_animation_frames_share_one_visibility_grid(client, tmp_path):
-    client.wait_for_workers(2, timeout=120)
+    client.wait_for_workers(2, timeout=WORKER_START_S)
     scene = testscenes.room_with_point_lights(60, 32, 24)
     settings = RenderSettings(tile_size=16, visibility_cache_dir=str(tmp_path), scheduler=SCHEDULER,
                               visibility_grid_adaptive=False)   # (the whole grid, one task per scene state)
