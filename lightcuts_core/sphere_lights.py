@@ -748,7 +748,7 @@ def node_soft_balls(forest, lights) -> np.ndarray | None:
         out[leaf, 13] = spot[:, 1]
     inner = np.flatnonzero(~forest.leaf & oriented)
     a, b = forest.shared[inner], forest.other[inner]
-    while True:
+    for _ in range(k):                          # (converges within the trees' depth <= K passes)
         new = np.empty((inner.size, SOFT_BALL_COLUMNS))
         new[:, 0:3] = np.minimum(out[a, 0:3], out[b, 0:3])
         new[:, 3:6] = np.maximum(out[a, 3:6], out[b, 3:6])
@@ -758,7 +758,7 @@ def node_soft_balls(forest, lights) -> np.ndarray | None:
         new[:, 8] = one
         src = np.where((ia == -2)[:, None], out[b, 9:14], out[a, 9:14])     # (the spot of the one sphere)
         new[:, 9:14] = np.where((one >= 0)[:, None], src, [[0, 0, 0, -2, 1]])
-        if np.array_equal(new, out[inner]):
+        if np.array_equal(new, out[inner], equal_nan=True):
             break
         out[inner] = new
     return out.astype(np.float32)
