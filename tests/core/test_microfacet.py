@@ -26,8 +26,9 @@ from test_bounds import K, directions_in_cones, lights_in_boxes, random_boxes, r
 P = 12000
 
 
-def ggx_points(rng, p, far=False):
-    """Random shading points, 3/4 of them with a GGX lobe."""
+def random_views(rng, p):
+    """(n (p,3), wo (p,3)) random unit normals and views on their side:
+    the first p // 20 head-on, the next p // 20 grazing (cos 1e-3 .. 0.05)."""
     n = unit(rng, p)
     wo = unit(rng, p)
     wo *= np.where(np.sum(wo * n, 1) < 0, -1, 1)[:, None]
@@ -37,6 +38,12 @@ def ggx_points(rng, p, far=False):
     t /= np.linalg.norm(t, axis=1, keepdims=True)
     wo[k:2 * k] = t + n[k:2 * k] * rng.uniform(1e-3, 0.05, (k, 1))   # grazing
     wo /= np.linalg.norm(wo, axis=1, keepdims=True)
+    return n, wo
+
+
+def ggx_points(rng, p, far=False):
+    """Random shading points, 3/4 of them with a GGX lobe."""
+    n, wo = random_views(rng, p)
     kind = rng.integers(0, 4, p)                       # 0 diffuse only, 1 dielectric, 2 metal, 3 constant
     diffuse = rng.random((p, 3)) * (rng.random(p) < 0.7)[:, None]
     rough = rng.uniform(0.1, 1.0, p)

@@ -445,6 +445,26 @@ def test_lightcuts_at_error_0_equals_the_reference_on_the_horizon():
     assert (yb[lit] / y[lit]).max() > 1.05
 
 
+def _oriented_ancestors(forest):
+    """Every (node, leaf below it) pair of the forest's oriented trees:
+    (anc (Q,) node indices, leaf (Q,) leaf indices), each leaf with itself
+    and every ancestor up to its root."""
+    oriented = np.flatnonzero(forest.kind == 1)
+    parent = np.full(forest.rep.shape[0], -1)
+    inner = oriented[~forest.leaf[oriented]]
+    parent[forest.shared[inner]] = inner
+    parent[forest.other[inner]] = inner
+    leaves = oriented[forest.leaf[oriented]]
+    anc, leaf = [leaves], [leaves]
+    up = parent[leaves]
+    while (up >= 0).any():
+        keep = up >= 0
+        anc.append(up[keep])
+        leaf.append(leaves[keep])
+        leaves, up = leaves[keep], parent[up[keep]]
+    return np.concatenate(anc), np.concatenate(leaf)
+
+
 def test_tree_bounds_hold_over_horizon_pairs():
     """Every node of the light forest over the sunk sphere bounds the
     shaded M*G (with the horizon factor) of each oriented light below it,
@@ -453,20 +473,7 @@ def test_tree_bounds_hold_over_horizon_pairs():
     from lightcuts_core.lightforest import LightForest
     scene = _floor_sphere_scene()
     forest = LightForest.build(scene, seed=0)
-    oriented = np.flatnonzero(forest.kind == 1)
-    parent = np.full(forest.rep.shape[0], -1)
-    inner = oriented[~forest.leaf[oriented]]
-    parent[forest.shared[inner]] = inner
-    parent[forest.other[inner]] = inner
-    leaves = oriented[forest.leaf[oriented]]
-    anc, leaf = [leaves], [leaves]                               # (ancestor, leaf) pairs, the leaf itself first
-    up = parent[leaves]
-    while (up >= 0).any():
-        keep = up >= 0
-        anc.append(up[keep])
-        leaf.append(leaves[keep])
-        leaves, up = leaves[keep], parent[up[keep]]
-    anc, leaf = np.concatenate(anc), np.concatenate(leaf)
+    anc, leaf = _oriented_ancestors(forest)
     ang = np.linspace(0, 2 * math.pi, 7, endpoint=False)
     xy = [(0.8 + s * math.cos(a), 0.2 + s * math.sin(a)) for s in (0.4, 0.5, 0.8) for a in ang]
     points = _floor_points(xy)
@@ -614,26 +621,6 @@ def test_points_inside_a_soft_sphere_get_the_disk():
         got = _irradiance_sum(points, _lights([part], [shape]))
         np.testing.assert_allclose(got, want, rtol=3e-3, err_msg=f"h={h}")
         assert want.min() > 0.1 * L
-
-
-def _oriented_ancestors(forest):
-    """Every (node, leaf below it) pair of the forest's oriented trees:
-    (anc (Q,) node indices, leaf (Q,) leaf indices), each leaf with itself
-    and every ancestor up to its root."""
-    oriented = np.flatnonzero(forest.kind == 1)
-    parent = np.full(forest.rep.shape[0], -1)
-    inner = oriented[~forest.leaf[oriented]]
-    parent[forest.shared[inner]] = inner
-    parent[forest.other[inner]] = inner
-    leaves = oriented[forest.leaf[oriented]]
-    anc, leaf = [leaves], [leaves]
-    up = parent[leaves]
-    while (up >= 0).any():
-        keep = up >= 0
-        anc.append(up[keep])
-        leaf.append(leaves[keep])
-        leaves, up = leaves[keep], parent[up[keep]]
-    return np.concatenate(anc), np.concatenate(leaf)
 
 
 def test_tree_bounds_hold_inside_and_near_the_soft_sphere():

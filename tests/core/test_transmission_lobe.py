@@ -33,15 +33,7 @@ P = test_microfacet.P   # (check_omni_and_oriented_bounds and check_directional_
 def transmission_points(rng, p, far=False):
     """p random transmission lobes (roughness 0.07..1, eta entering 1.1-2.4
     or leaving 1 / that, q 0 or 1, views down to grazing)."""
-    nf = unit(rng, p)                                  # the view side's normal
-    wo = unit(rng, p)
-    wo *= np.where(np.sum(wo * nf, 1) < 0, -1, 1)[:, None]
-    k = p // 20
-    wo[:k] = nf[:k]                                    # head-on
-    t = np.cross(nf[k:2 * k], unit(rng, k))
-    t /= np.linalg.norm(t, axis=1, keepdims=True)
-    wo[k:2 * k] = t + nf[k:2 * k] * rng.uniform(1e-3, 0.05, (k, 1))   # grazing
-    wo /= np.linalg.norm(wo, axis=1, keepdims=True)
+    nf, wo = test_microfacet.random_views(rng, p)            # nf: the view side's normal
     ior = rng.uniform(1.1, 2.4, p)
     eta = np.where(rng.random(p) < 0.5, ior, 1 / ior)
     colour = rng.uniform(0.2, 1.5, (p, 3))
