@@ -98,6 +98,7 @@ import time
 
 import numpy as np
 
+from .cancel import check as check_cancel
 from . import cache as _cache
 from .visgrid import (CACHE_PREFIX, CACHE_TAG, VisibilityGrid, _deepest_tested, _forest_lights, _resolve_params,
                       _tri_cache, _tri_cell_ranges, _triangles_touching, cell_counts, flat_cell_ids, grid_geometry,
@@ -688,6 +689,7 @@ def _pilot(scene, forest, tracer, points, geometry, cells, per_cell, shade, canc
     probed = np.sort(cells[order[:min(PROBE_CELLS_FACTOR * n, cells.size)]])
     probe_index = points_in_cells(points.position, *geometry, probed)                      # (Q_p,)
     index = probe_index[np.isin(flat_cell_ids(points.position[probe_index], *geometry), pick)]   # (Q,)
+    check_cancel(cancel)      # (the probe's rays are the preprocess's first batch: Esc stops it before them)
     probe, markable = _probe(scene, forest, tracer, points, probe_index, rng, geometry)
     dense = float(np.mean(per_cell)) >= PILOT_DENSE_POINTS        # (points per missing cell)
     if probe < PROBE_MIN_BLOCKED or (markable < PROBE_MIN_MARKABLE and not dense):

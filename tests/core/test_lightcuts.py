@@ -219,15 +219,18 @@ def test_cancel_keeps_the_partial_image():
     assert not full.cancelled and full.stats.tiles_done == full.stats.tiles
 
 
-@pytest.mark.parametrize("phase", ["vpl_generation", "preprocess"])
+@pytest.mark.parametrize("phase", ["vpl_generation", "preprocess", "pilot"])
 def test_cancel_stops_the_set_up_phases(phase, tmp_path):
-    """Esc during VPL tracing or the visibility preprocess stops the render
-    there (no tile, an empty image, nothing cached), and the next render of
-    the same Renderer is complete."""
+    """Esc during VPL tracing, the whole visibility grid's preprocess or
+    the adaptive grid's pilot (its probe's rays, the pre-pass's first
+    batch; this room's probe then finds too few lights hidden to build
+    cells) stops the render there (no tile, an empty image, nothing
+    cached), and the next render of the same Renderer is complete."""
     scene = testscenes.room_with_point_lights(300, 32, 24)
     renderer = Renderer(scene, threads=1)
     indirect = phase == "vpl_generation"
     settings = RenderSettings(indirect=indirect, vpl_count=4096, visibility_grid=not indirect,
+                              visibility_grid_adaptive=phase == "pilot",
                               visibility_cache_dir=str(tmp_path), threads=1)
     calls = []
 
@@ -245,7 +248,7 @@ def test_cancel_stops_the_set_up_phases(phase, tmp_path):
     assert full.alpha.any()
     if indirect:
         assert full.stats.vpls > 0
-    else:
+    elif phase == "preprocess":
         assert full.stats.visibility_grid and not full.stats.visibility_from_cache
         assert len(list(tmp_path.iterdir())) == 1
 
