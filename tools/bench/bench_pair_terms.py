@@ -22,13 +22,13 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import time
 
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import bench_textures  # noqa: E402  (the benchmark's scene and materials)
+from timers import best_of  # noqa: E402
 
 from lightcuts_core import shading, testscenes  # noqa: E402
 from lightcuts_core.render import Renderer, RenderSettings  # noqa: E402
@@ -58,16 +58,6 @@ def record(variant, width, height, n_calls):
     return calls
 
 
-def best_of(repeat, fn):
-    """The smallest thread CPU (s) of `repeat` calls of fn()."""
-    best = np.inf
-    for _ in range(repeat):
-        t0 = time.thread_time()
-        fn()
-        best = min(best, time.thread_time() - t0)
-    return best
-
-
 def directions(points, point_idx, fl, light_idx):
     """(wx, wy, wz) contiguous unit directions of the pairs, as _eval_mg_block forms them."""
     r = light_idx.size
@@ -87,7 +77,7 @@ def measure(calls, repeat):
     def whole():
         for (points, pidx, fl, lidx), (mg, wi, dist) in zip(calls, buffers):
             shading._eval_mg_block(points, pidx, fl, lidx, mg, wi, dist)
-    t_whole = best_of(repeat, whole)
+    t_whole = best_of(whole, repeat)
 
     bump = []
     for points, pidx, fl, lidx in calls:
@@ -107,8 +97,8 @@ def measure(calls, repeat):
         def term():
             for rows, (wx, wy, wz) in gathered:
                 shading.bump_shadowing(rows[:, 4:8], wx, wy, wz)
-        t_bump = best_of(repeat, gather_and_term) / bump_pairs * 1e9
-        t_term = best_of(repeat, term) / bump_pairs * 1e9
+        t_bump = best_of(gather_and_term, repeat) / bump_pairs * 1e9
+        t_term = best_of(term, repeat) / bump_pairs * 1e9
 
     ggx = []
     for points, pidx, fl, lidx in calls:
@@ -130,7 +120,7 @@ def measure(calls, repeat):
         def lobe():
             for mg, geo, points, pidx, cos_i, wx, wy, wz, valid in ggx:
                 shading._ggx_lobe(mg, geo, points, None, pidx, cos_i, wx, wy, wz, None, valid)
-        t_ggx = best_of(repeat, lobe) / ggx_pairs * 1e9
+        t_ggx = best_of(lobe, repeat) / ggx_pairs * 1e9
     return t_whole / pairs * 1e9, t_bump, t_term, t_ggx, pairs, ggx_pairs
 
 

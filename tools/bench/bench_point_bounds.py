@@ -23,13 +23,13 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import time
 
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import bench_textures  # noqa: E402  (the benchmark's scene and materials)
+from timers import best_interleaved  # noqa: E402
 
 from lightcuts_core import bounds, testscenes  # noqa: E402
 
@@ -76,17 +76,6 @@ def glossy_inputs(call):
     return points, np.take(pt, g), np.arange(g.size), c2, s, m2, widen
 
 
-def best_interleaved(repeat, fns):
-    """The smallest thread CPU (s) of each of fns over `repeat` rounds, one call of each per round."""
-    best = [np.inf] * len(fns)
-    for _ in range(repeat):
-        for i, fn in enumerate(fns):
-            t0 = time.thread_time()
-            fn()
-            best[i] = min(best[i], time.thread_time() - t0)
-    return best
-
-
 def measure(calls, repeat):
     """ns per pair of error_bound and ns per GGX pair of _glossy_lobe, each
     (now, before); pairs, GGX pairs."""
@@ -102,7 +91,7 @@ def measure(calls, repeat):
             finally:
                 bounds._glossy_lobe = now_lobe
         return run
-    t_whole = best_interleaved(repeat, [whole(now_lobe), whole(old_glossy_lobe)])
+    t_whole = best_interleaved([whole(now_lobe), whole(old_glossy_lobe)], repeat)
     ggx = [g for g in map(glossy_inputs, calls) if g is not None]
     ggx_pairs = sum(g[1].size for g in ggx)
 
@@ -111,7 +100,7 @@ def measure(calls, repeat):
             for g in ggx:
                 fn(*g)
         return run
-    t_ggx = best_interleaved(repeat, [lobe(now_lobe), lobe(old_glossy_lobe)]) if ggx_pairs else [np.nan] * 2
+    t_ggx = best_interleaved([lobe(now_lobe), lobe(old_glossy_lobe)], repeat) if ggx_pairs else [np.nan] * 2
     return ([t / pairs * 1e9 for t in t_whole], [t / max(ggx_pairs, 1) * 1e9 for t in t_ggx], pairs, ggx_pairs)
 
 

@@ -28,6 +28,7 @@ from lightcuts_core.scene import LIGHT_KINDS
 from lightcuts_core.lightcuts import refine_cuts
 from lightcuts_core.render import Renderer, shading_points
 from lightcuts_core.timing import PhaseTimer
+from tools.bench.timers import best_of
 
 
 def camera_points(renderer: Renderer, max_points: int | None = None) -> shading.ShadingPoints:
@@ -41,15 +42,6 @@ def camera_points(renderer: Renderer, max_points: int | None = None) -> shading.
     if max_points is not None and len(points) > max_points:
         points = points.take(np.arange(max_points))
     return points
-
-
-def best_of(fn, repeat: int) -> float:
-    best = np.inf
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
 
 
 def bench_pairs(repeat: int, sizes=(16384, 65536), seed: int = 0) -> None:
@@ -75,10 +67,10 @@ def bench_pairs(repeat: int, sizes=(16384, 65536), seed: int = 0) -> None:
             bmin, bmax = forest.bbox_min[nd], forest.bbox_max[nd]
             axis, cos = forest.cone_axis[nd], forest.cone_cos[nd]
             cuts.error_bounds(forest, points, pt, nd, timer)   # warm the caches
-            t_eval = best_of(lambda: shading.eval_mg(kind, points, pt, scene, light), repeat)
+            t_eval = best_of(lambda: shading.eval_mg(kind, points, pt, scene, light), repeat, time.perf_counter)
             t_ub = best_of(lambda: bounds.upper_bound_mg(kind, points, pt, bmin, bmax, axis, cos),
-                           repeat)
-            t_err = best_of(lambda: cuts.error_bounds(forest, points, pt, nd, timer), repeat)
+                           repeat, time.perf_counter)
+            t_err = best_of(lambda: cuts.error_bounds(forest, points, pt, nd, timer), repeat, time.perf_counter)
             print(f"{kind:12s} {r:6d} {t_eval / r * 1e9:9.0f} {t_ub / r * 1e9:15.0f} "
                   f"{t_err / r * 1e9:14.0f}")
     renderer.close()
