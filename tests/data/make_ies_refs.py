@@ -1,6 +1,6 @@
 """Render the converged Cycles references of the IES scene (run once).
 
-    .venv/bin/python tests/data/make_light_node_refs.py [NAME ...] [--samples N]
+    .venv/bin/python tests/data/make_ies_refs.py [NAME ...] [--samples N]
 
 tests/data/ies_scenes.py rendered by Cycles 5.0.1 with the
 matched-scene settings (direct light, pixel-centre Gaussian 0.01 px
