@@ -51,7 +51,7 @@ from .cuts import (CutRefinement, CutResult, CutStats, cut_threshold, error_boun
                    lazy_depth_next, lazy_thresholds, root_entries)
 from .lightforest import LightForest
 from .scene import LIGHT_KINDS
-from .shading import ggx_table, luminance
+from .shading import ggx_table, ggx_terms, luminance
 
 INV_PI = np.float32(1 / np.pi)
 INV_2PI = np.float32(0.5 / np.pi)
@@ -68,6 +68,9 @@ _G_PMIN, _G_PMAX = slice(0, 3), slice(3, 6)
 _G_NFRAME, _G_NCOS, _G_NSIN = slice(6, 15), 15, 16
 _G_MFRAME, _G_MCOS, _G_MSIN = slice(17, 26), 26, 27
 _G_NMIN, _G_NMAX, _G_GLOSSY = 28, 29, 30
+# 1 if any point has a Phong lobe with a specular albedo > 0 (else the block's
+# Phong lobe bound is 0 and is not formed)
+_G_PHONG = 31
 _G_DIFFUSE, _G_SPECULAR = slice(32, 35), slice(35, 38)
 # GGX points (shading.ggx_table): 1 if any, their a2 range, the bits 1 <<
 # microfacet.DIST_* of their distributions
@@ -209,7 +212,8 @@ class _Groups:
         n_min = np.minimum.reduceat(np.where(glossy, expo, np.inf), run)
         t[:, _G_NMIN] = np.where(np.isinf(n_min), 0, n_min)
         t[:, _G_NMAX] = np.maximum.reduceat(np.where(glossy, expo, 0), run)
-        t[:, _G_GLOSSY] = (t[:, _G_SPECULAR].max(axis=1) > 0) | (t[:, _G_GGX] > 0)
+        t[:, _G_PHONG] = t[:, _G_SPECULAR].max(axis=1) > 0
+        t[:, _G_GLOSSY] = (t[:, _G_PHONG] > 0) | (t[:, _G_GGX] > 0)
         return t
 
 
@@ -422,7 +426,7 @@ def _soft_inside_groups(ub, rows, soft_rows) -> None:
     ub[sel] = np.maximum(ub[sel], b)
 
 
-def group_upper_bound_mg(kind, rows, bbox_min, bbox_max, node_cone=None, min_d2=None, widen=0.0):
+def group_upper_bound_mg(kind, rows, bbox_min, bbox_max, node_cone=None, min_d2=None, widen=0.0, terms=None):
     """Upper bound (R,3) of M*G over every light of a node and every point of
     a block, for R (block, node box) pairs: rows (R, _G_COLS) the blocks'
     rows of _Groups.table, node_cone (R,11) the nodes' rows of
@@ -434,7 +438,10 @@ def group_upper_bound_mg(kind, rows, bbox_min, bbox_max, node_cone=None, min_d2=
     block's normals, mirror directions, or the node's emitter normals) are
     bounded with the box trick about the cone axis widened by the cone's
     half-angle, as for oriented lights (Walter et al. 2005, sec. 4.1).
-    min_d2 (R,) or None: clamped VPL nodes, G uses max(d^2, min_d2)."""
+    min_d2 (R,) or None: clamped VPL nodes, G uses max(d^2, min_d2).
+    terms: (has B, has C, has E) of the blocks' points' GGX Fresnel
+    coefficients (shading.ggx_terms of _Groups.points), None = all (see
+    _ggx_group_bound)."""
     r = rows.shape[0]
     if kind == "directional":
         lo, hi = bbox_min, bbox_max  # unit directions towards the lights
@@ -454,35 +461,26 @@ def group_upper_bound_mg(kind, rows, bbox_min, bbox_max, node_cone=None, min_d2=
         cos_lobe = emitter_cos_ub_framed(-c[glossy], h[glossy], margin[glossy],
                                          gr[:, _G_MFRAME].reshape(-1, 3, 3), gr[:, _G_MCOS], gr[:, _G_MSIN])
         cos_lobe = np.minimum(cos_lobe * LOBE_INFLATE, 1)
-        # (n+2)/(2pi) c^n <= (n_max+2)/(2pi) c^n_min for c <= 1, n in [n_min, n_max]
-        n_min = gr[:, _G_NMIN]
-        if widen > 0:  # (directional lights' widened lobes: bounds._glossy_lobe)
-            n_min = n_min / (1 + n_min * np.float32(widen))
-        lobe = (gr[:, _G_NMAX] + 2) * INV_2PI * np.power(cos_lobe, n_min)
-        mat[glossy] += gr[:, _G_SPECULAR] * lobe[:, None]
+        # (n+2)/(2pi) c^n <= (n_max+2)/(2pi) c^n_min for c <= 1, n in [n_min, n_max];
+        # formed for the blocks with a Phong lobe only (elsewhere its specular
+        # albedo is 0: + 0 changes no value)
+        phong = np.flatnonzero(gr[:, _G_PHONG])
+        if phong.size:
+            gp = gr if phong.size == glossy.size else np.take(gr, phong, axis=0)
+            n_min = gp[:, _G_NMIN]
+            if widen > 0:  # (directional lights' widened lobes: bounds._glossy_lobe)
+                n_min = n_min / (1 + n_min * np.float32(widen))
+            cp = cos_lobe if phong.size == glossy.size else np.take(cos_lobe, phong)
+            lobe = (gp[:, _G_NMAX] + 2) * INV_2PI * np.power(cp, n_min)
+            sel = glossy if phong.size == glossy.size else np.take(glossy, phong)
+            mat[sel] += gp[:, _G_SPECULAR] * lobe[:, None]
     mat *= cos_recv[:, None]
     if glossy.size:
         g2 = np.flatnonzero(gr[:, _G_GGX] > 0)
         if g2.size:
-            # GGX points: M <= K F_ub D_ub over the block's a2 range (bounds.ggx_d_bound;
-            # the receiver cosine is in D G2 already); K F_ub <= max K A' + max K B+
-            # (1-c_lo)^5 + max K C+ F_d_ub + max K (-E)+ g6 (bounds.ggx_fresnel_bound)
-            # with c_lo over the block's cone of -wo; F_d_ub = 1 unless the points share eta
-            a_lo = gr[g2, _G_AMIN]
-            a_hi = gr[g2, _G_AMAX] + (np.float32(0.5 * widen) if widen > 0 else np.float32(0))
-            gq = np.take(gr, g2, axis=0)
             gs = np.take(glossy, g2)
-            cos_back = emitter_cos_ub_framed(-c[gs], h[gs], margin[gs], gq[:, _G_BFRAME].reshape(-1, 3, 3),
-                                             gq[:, _G_BCOS], gq[:, _G_BSIN])
-            # (the max of the D bounds of the block's distributions, bounds.distribution_d_bound)
-            d = distribution_d_bound(gq[:, _G_DIST], cos_lobe[g2], cos_back, a_lo, a_hi)
-            c_lo, s5, g6 = fresnel_interval(cos_back)
-            fd = fresnel_dielectric_ub(c_lo, gq[:, _G_ETA])
-            f = gq[:, _G_FA] + gq[:, _G_FB] * s5[:, None]
-            f += gq[:, _G_FC] * fd[:, None]
-            f += gq[:, _G_FE] * g6[:, None]
-            np.maximum(f, 0, out=f)
-            mat[gs] += f * d[:, None]
+            mat[gs] += _ggx_group_bound(np.take(gr, g2, axis=0), c[gs], h[gs], margin[gs],
+                                        np.take(cos_lobe, g2), widen, terms)
     if kind == "directional":
         return mat * BOUND_INFLATE
     gap = np.maximum(np.maximum(lo, -hi), 0)
@@ -497,6 +495,60 @@ def group_upper_bound_mg(kind, rows, bbox_min, bbox_max, node_cone=None, min_d2=
     out = mat * geo[:, None]
     if inside.any():
         out[inside] = np.where(mat[inside] > 0, np.float32(np.inf), np.float32(0))
+    return out
+
+
+def _ggx_group_bound(gq, c, h, margin, cos_lobe, widen=0.0, terms=None):
+    """The GGX part (n,3) float32 of the block bound for n (block, node)
+    pairs of GGX blocks: gq (n, _G_COLS) their rows, c, h, margin their
+    boxes of directions (group_upper_bound_mg), cos_lobe (n,) the bound of
+    the cosine to the blocks' mirror cones.
+
+    M <= K F_ub D_ub over the block's a2 range (bounds.ggx_d_bound, the max
+    of the block's distributions' bounds, bounds.distribution_d_bound; the
+    receiver cosine is in D G2 already); K F_ub <= max K A' + max K B+
+    (1-c_lo)^5 + max K C+ F_d_ub + max K (-E)+ g6 (bounds.ggx_fresnel_bound)
+    with c_lo over the block's cone of -wo; F_d_ub = 1 unless the points
+    share eta. terms (has B, has C, has E; None: all): a term whose
+    coefficient is 0 in every point is skipped (its column is 0: + 0
+    changes no value), and the cone of -wo is not bounded when no term nor
+    an Ashikhmin-Shirley point reads it. Column by column (broadcasting
+    (n,1) over (n,3) rows makes numpy loop over rows of 3), the same
+    operations per element as
+        f = A' + B+ s5; f += C+ fd; f += (-E)+ g6; f = max(f, 0); f * d."""
+    from .microfacet import DIST_ASHIKHMIN_SHIRLEY
+    has_b, has_c, has_e = (True, True, True) if terms is None else terms
+    a_lo = gq[:, _G_AMIN]
+    a_hi = gq[:, _G_AMAX] + np.float32(0.5 * widen) if widen > 0 else gq[:, _G_AMAX]
+    kinds = gq[:, _G_DIST]
+    cos_back = None
+    if has_b or has_c or has_e or (kinds.astype(np.int64) & (1 << DIST_ASHIKHMIN_SHIRLEY)).any():
+        cos_back = emitter_cos_ub_framed(-c, h, margin, gq[:, _G_BFRAME].reshape(-1, 3, 3),
+                                         gq[:, _G_BCOS], gq[:, _G_BSIN])
+    # (the max of the D bounds of the block's distributions, bounds.distribution_d_bound)
+    d = distribution_d_bound(kinds, cos_lobe, cos_back, a_lo, a_hi)
+    if has_b or has_c or has_e:
+        c_lo, s5, g6 = fresnel_interval(cos_back)
+    fd = fresnel_dielectric_ub(c_lo, gq[:, _G_ETA]) if has_c else None
+    n = gq.shape[0]
+    out = np.empty((n, 3), np.float32, order="F")
+    tmp = np.empty(n, np.float32)
+    for k in range(3):
+        o = out[:, k]
+        a = gq[:, _G_FA.start + k]
+        if has_b:
+            np.multiply(gq[:, _G_FB.start + k], s5, out=o)
+            o += a                                     # A' + B+ s5
+        else:
+            o[:] = a
+        if has_c:
+            np.multiply(gq[:, _G_FC.start + k], fd, out=tmp)
+            o += tmp                                   # + C+ fd
+        if has_e:
+            np.multiply(gq[:, _G_FE.start + k], g6, out=tmp)
+            o += tmp                                   # + (-E)+ g6
+        np.maximum(o, 0, out=o)
+        o *= d
     return out
 
 
@@ -518,6 +570,7 @@ def _group_errors(forest: LightForest, groups: _Groups, g, nodes, timer, visibil
         inner = np.flatnonzero(~forest.leaf[nodes] & ~single)
         node_table = forest.bound_tables[0]
         kinds = forest.kind[nodes[inner]]
+        terms = ggx_terms(groups.points) if groups.points.ggx_lobe is not None else None
         for k, kind in enumerate(LIGHT_KINDS):
             sel = inner[kinds == k]
             if sel.size == 0:
@@ -530,7 +583,7 @@ def _group_errors(forest: LightForest, groups: _Groups, g, nodes, timer, visibil
             grows = np.take(groups.table, g[sel], axis=0)
             ub = group_upper_bound_mg(kind, grows, forest.bbox_min[nd],
                                       forest.bbox_max[nd], node_cone, min_d2,
-                                      forest.directional_widen if kind == "directional" else 0.0)
+                                      forest.directional_widen if kind == "directional" else 0.0, terms)
             if kind == "oriented" and forest.soft_ball is not None:
                 _soft_inside_groups(ub, grows, np.take(forest.soft_ball, nd, axis=0))
             with np.errstate(invalid="ignore"):
