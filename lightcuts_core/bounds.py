@@ -648,7 +648,7 @@ def upper_bound_mg(kind: str, points: ShadingPoints, point_idx, bbox_min, bbox_m
     cone_axis (R,3), cone_cos (R,): the node's cone of light normals
         (oriented only; None = whole sphere).
     min_d2: clamped VPLs (Scene.vpl_clamp^2): G uses max(d^2, min_d2).
-    soft_ball (R,14) or None: the nodes' rows of sphere_lights.node_soft_balls
+    soft_ball (R,15) or None: the nodes' rows of sphere_lights.node_soft_balls
         (oriented: the bound is the max with soft_inside_bound's).
 
     Returns (R,3) float32 >= mg of every light of the node (per channel),
@@ -679,12 +679,38 @@ def upper_bound_mg(kind: str, points: ShadingPoints, point_idx, bbox_min, bbox_m
         out[a:b] = _upper_bound_chunk(kind, points, sel, bbox_min[a:b], bbox_max[a:b], cone,
                                       any_glossy, min_d2, widen)
     if kind == "oriented" and soft_ball is not None and n_pairs:
-        rows, ub = soft_inside_bound(points, point_idx, np.asarray(soft_ball, np.float32),
+        soft_ball = np.asarray(soft_ball, np.float32)
+        rows, ub = soft_inside_bound(points, point_idx, soft_ball,
                                      None if cone_axis is None else np.asarray(cone_axis, np.float32),
                                      None if cone_axis is None else np.asarray(cone_cos, np.float32))
         if rows is not None:
-            out[rows] = np.maximum(out[rows], ub)
+            pos = points.position if point_idx is None else _pick(points.position, point_idx)
+            only = soft_disk_only(np.take(pos, rows, axis=0), np.take(soft_ball, rows, axis=0))
+            # (every pair of the node is the disk's: its bound alone; else the max of both)
+            out[rows] = np.where(only[:, None], ub, np.maximum(out[rows], ub))
     return out
+
+
+SOFT_ONLY_REL = 1e-4     # relative to the map radius: taken off it for soft_disk_only (float32 distances)
+
+
+def soft_disk_only(x, soft_rows) -> np.ndarray:
+    """(F,) bool: every pair of points x (F,3) with the nodes of soft_rows
+    (F,15) (sphere_lights.node_soft_balls rows) is a disk pair
+    (sphere_lights.inside_disk): the node's lights belong to one Soft
+    Falloff sphere (column 8 >= 0, and column 14: no other light) and x
+    lies within its disk map radius
+    of every point of the box of centres (the float32 centres eval_mg
+    forms, y - r n_y, lie in it; the map radius is column 6 less the box's
+    width, its padding, less SOFT_ONLY_REL of it). There the node's usual
+    bound (the sphere's lights themselves, without the spot's cone) bounds
+    nothing that is shaded: soft_inside_bound's alone holds."""
+    sr = np.asarray(soft_rows)
+    lo, hi = sr[:, 0:3], sr[:, 3:6]
+    far = np.maximum(np.abs(x - lo), np.abs(hi - x)).astype(np.float64)     # x to the box's farthest corner
+    far2 = np.einsum("ij,ij->i", far, far)
+    rk = (sr[:, 6].astype(np.float64) - (hi - lo).max(axis=1)) * (1 - SOFT_ONLY_REL)
+    return (sr[:, 8] >= 0) & (sr[:, 14] > 0) & (rk > 0) & (far2 < rk * rk)
 
 
 _ALL_LO = np.full((1, 3), -1, np.float32)    # the box [-1, 1]^3 of every unit direction
@@ -696,7 +722,7 @@ def soft_inside_bound(points: ShadingPoints, point_idx, soft_rows, cone_axis=Non
     a pair's M*G there is f(wi) max(0, n.wi) cos_d / (4 t^2), cos_d = d / t,
     t = |y' - x| >= d = |x - c|, so <= M_ub d / (4 t_min^3) with M_ub the
     material bound over the directions to a box holding the disk points
-    y', times the spot's (_spot_cone_bound). For R pairs, soft_rows (R, 14)
+    y', times the spot's (_spot_cone_bound). For R pairs, soft_rows (R, 15)
     their nodes' rows of sphere_lights.node_soft_balls: the pairs with x
     within the map radius of the box of the centres, and their bound (F,3)
     (inf at d = 0 where M_ub > 0). Without the node's cone of normals, or
@@ -761,7 +787,7 @@ SECTOR_REL = 1e-4         # relative to r: added to the sector's ball, taken off
 
 def _disk_sector(x, sr, axis, cos_b):
     """soft_inside_bound's sector of disk images for one-sphere nodes: x
-    (F,3), sr (F,14) node_soft_balls rows, the nodes' normal cones axis
+    (F,3), sr (F,15) node_soft_balls rows, the nodes' normal cones axis
     (F,3), cos_b (F,). Returns (k (K,) the rows with x outside the centre
     (d > 0), m (K,3) and R_s (K,) the ball holding the sector (float64),
     G bound d / (4 t_min^3) (K,)) or None."""
@@ -820,7 +846,7 @@ SPOT_COS_EPS = 1e-5   # added to the cone cosine bound (float32 rounding of the 
 def _spot_cone_bound(x, sr, centre, radius) -> np.ndarray:
     """(F,) float64 >= the spot factor of every disk pair (inside_disk) of
     points x (F,3) with nodes whose lights belong to one spot sphere (sr
-    (F,14) node_soft_balls rows; 1 for the other rows) and whose disk
+    (F,15) node_soft_balls rows; 1 for the other rows) and whose disk
     points y' lie in the ball (centre (F,3), radius (F,)): the directions
     x - y' lie within sigma = asin(radius / D) of x - centre (D = |x -
     centre| > radius), so cos_axis = dot(x - y', axis) / |x - y'| <=
@@ -863,7 +889,7 @@ class NodeTable:
     base (K,9) float32: bbox_min (3), bbox_max (3), intensity * LUMINANCE / pi
     (3). cone (K,11) float32 or None: the frame rows t, b, axis (9) of the
     normal cone and the widened cone's cos_b, sin_b (see emitter_cos_ub).
-    soft_ball (K,14) float32 or None: sphere_lights.node_soft_balls (the
+    soft_ball (K,15) float32 or None: sphere_lights.node_soft_balls (the
     oriented nodes' bound adds soft_inside_bound's).
     """
 
@@ -952,7 +978,10 @@ def _error_chunk(kind, points, pt, table, nodes, any_glossy, out, min_d2=0.0, wi
             il = np.take(node[:, 6:9], rows, axis=0)            # intensity LUMINANCE / pi
             with np.errstate(invalid="ignore"):
                 e = np.einsum("ij,ij->i", ub, il) * np.float32(np.pi)
-            out[rows] = np.maximum(np.take(out, rows), np.where(np.isnan(e), np.float32(np.inf), e))
+            e = np.where(np.isnan(e), np.float32(np.inf), e)
+            only = soft_disk_only(np.take(x, rows, axis=0), np.take(table.soft_ball, np.take(nodes, rows), axis=0))
+            # (every pair of the node is the disk's: its bound alone; else the max of both)
+            out[rows] = np.where(only, e, np.maximum(np.take(out, rows), e))
     nan = np.isnan(out)
     if nan.any():
         out[nan] = np.inf

@@ -64,7 +64,7 @@ HARD = np.float32(1e30)   # blend 0: a hard step (t = +-huge, or 0 on the edge: 
 EPS = np.float32(1e-30)   # (d = 0: 0/0 avoided; a row without Soft Falloff stays exactly 1)
 # |x - c| < DISK_MAP r (DISK_MAP_SPOT r for a spot): the sphere's lights stand for the disk's points (inside_disk)
 DISK_MAP = np.float32(1.1)
-DISK_MAP_SPOT = np.float32(2.0)
+DISK_MAP_SPOT = np.float32(3.4)
 _TABLES: dict = {}   # id(Scene.sphere_first) -> (arrays, FactorTable): the last scenes' tables
 
 
@@ -352,9 +352,11 @@ def _inside(x, y, ny, r, rk) -> np.ndarray:
     sunk sphere). rk = DISK_MAP_SPOT r for a spot: the horizon factor
     rescales the lights above x's horizon, whose disk images do not span
     the cone's attenuation as the disk's clipped part does (spot_horizon:
-    -31% at 1.1-1.5 r, -12% at 1.5-2 r). Not farther: the bound of the
-    disk's pairs (bounds.soft_inside_bound) does not shrink down the
-    sphere's subtree, so cuts there reach max_cut at the cone's edge."""
+    -31% at 1.1-1.5 r, -12% at 1.5-2 r, -2.3% at 2-3 r with 2 r). Out
+    to 3.4 r since session 13, where a node's pairs are all the disk's
+    its bound is the disk's alone (bounds.soft_disk_only; the usual
+    bound, without the cone, kept the cuts at the cone's edge at
+    max_cut)."""
     r = np.asarray(r, np.float32)
     a = np.asarray(ny, np.float32) * -r[:, None]
     a += y
@@ -689,17 +691,20 @@ def grid_ray_ends(origin, normal, light_idx, lights, direction, tfar, ray_offset
 SOFT_BALL_MARGIN = 1e-5   # relative (to |c| + r): the float32 centres eval_mg forms (y - r n_y) lie in the box
 
 
-SOFT_BALL_COLUMNS = 14
+SOFT_BALL_COLUMNS = 15
 
 
 def node_soft_balls(forest, lights) -> np.ndarray | None:
-    """(K, 14) float32 per forest node: the box [lo (3), hi (3)] of the
+    """(K, 15) float32 per forest node: the box [lo (3), hi (3)] of the
     centres of the Soft Falloff spheres holding one of its oriented lights,
     their largest disk map radius (column 6, FactorTable.map_r) and radius (7), each
     widened by SOFT_BALL_MARGIN (|c| + r); the sphere (8: its index, -1
     for several) and, for one sphere with a cone, the spot [axis (9:12),
     cos_half (12), 1 / ((1 - cos_half) blend) (13)] (else -2, 1: no
-    cone). Rows of nodes without such a light: lo +inf, hi -inf, 0. A
+    cone); 1 if every oriented light below belongs to a Soft Falloff
+    sphere (14; else 0: with column 8 >= 0 the disk's pairs are one
+    sphere's, yet the node may hold other lights too). Rows of nodes
+    without such a light: lo +inf, hi -inf, 0. A
     point x within column 6 of the box may lie within the map radius of a
     centre, where its pairs are the disk's (inside_disk): the bounds add
     the bound of those (bounds.soft_inside_bound). None when no light has
@@ -725,6 +730,7 @@ def node_soft_balls(forest, lights) -> np.ndarray | None:
     out[:, 9:12] = 0
     out[:, 12] = -2
     out[:, 13] = 1
+    out[:, 14] = 0
     oriented = forest.kind == LIGHT_KINDS.index("oriented")
     leaf = np.flatnonzero(forest.leaf & oriented)
     rep = np.minimum(forest.rep[leaf], ft.n)
@@ -741,6 +747,7 @@ def node_soft_balls(forest, lights) -> np.ndarray | None:
     out[leaf, 6] = np.asarray(ft.map_r, np.float64)[rep] + pad
     out[leaf, 7] = r + pad
     out[leaf, 8] = sk
+    out[leaf, 14] = 1
     if ft.spot is not None:
         spot = ft.spot[rep].astype(np.float64)
         out[leaf, 9:12] = spot[:, 2:5]
@@ -758,6 +765,7 @@ def node_soft_balls(forest, lights) -> np.ndarray | None:
         new[:, 8] = one
         src = np.where((ia == -2)[:, None], out[b, 9:14], out[a, 9:14])     # (the spot of the one sphere)
         new[:, 9:14] = np.where((one >= 0)[:, None], src, [[0, 0, 0, -2, 1]])
+        new[:, 14] = np.minimum(out[a, 14], out[b, 14])             # (every light a soft sphere's)
         if np.array_equal(new, out[inner], equal_nan=True):
             break
         out[inner] = new

@@ -205,19 +205,23 @@ def test_spot_radius_with_soft_falloff_on_the_horizon_matches_cycles(addon):
     the sphere straddles every floor point's horizon and the floor cuts it
     (sphere_lights.horizon_factor and cut_rows), times the cone, which
     Cycles evaluates from each disk sample (sphere_lights._disk_cos_axis).
-    Within DISK_MAP_SPOT r = 2 r of the centre the sphere's lights stand
+    Within DISK_MAP_SPOT r = 3.4 r of the centre the sphere's lights stand
     for the disk's points (sphere_lights.inside_disk: the cone from each
     disk point, x's horizon clipping the disk point by point, as Cycles
-    samples it). Over the lit pixels outside 1.1 r: measured mean 0.53%,
-    bias -0.35%, p95 1.98%, ring (1.1 r - 1 m) max 5.3% (at 2-3 r, where the
-    horizon factor stays); bounds mean <= 0.8%, |bias| <= 1%, p95 <= 3%,
-    ring max <= 8%. With the disk map only within
+    samples it), their nodes bounded by the disk's bound alone
+    (bounds.soft_disk_only). Over the lit pixels outside 1.1 r: measured
+    mean 0.40%, bias +0.09%, p95 1.31%, ring (1.1 r - 1 m) max 2.2%; the
+    floor 2-3 r in front (46 px) mean 0.34%, bias +0.16% (session 12,
+    the disk map to 2 r, the horizon factor beyond: 2.08%, -2.31%, ring
+    max 5.3%); bounds mean <= 0.6%, |bias| <= 0.5%, p95 <= 2%, ring max
+    <= 4%, 2-3 r mean and |bias| <= 1%. With the disk map only within
     1.1 r (the horizon factor times the cone from the sphere's lights' disk
     images beyond: before) mean 1.19%, bias -3.81%, p95 4.65%, ring max
     38.8% (the floor in front of the light: the horizon factor rescales the
     lights above x's horizon, whose disk images do not span the cone as the
     disk's clipped part does): the ring max must be > 20% there. With the
-    cone from the sphere's points instead the p95 is > 3x."""
+    cone from the sphere's points instead (beyond 3.4 r now) the mean is
+    > 2.5x (measured 1.45%)."""
     record, dc, yr, lit, ring, rel = _horizon_comparison("spot_horizon", _spot_horizon_render,
                                                          sphere_scenes.SPOT_HORIZON_CENTRE)
     r, lum = sphere_scenes.RADIUS, check_units.LUMINANCE
@@ -240,10 +244,13 @@ def test_spot_radius_with_soft_falloff_on_the_horizon_matches_cycles(addon):
           f"{100 * sphere_cone[ring].max():.2f}%; {int(((dc <= r) & (yr > 0)).sum())} px inside the sphere; "
           f"disk map within 1.1 r only: mean {100 * before[lit].mean():.2f}%, bias {100 * before_bias:+.2f}%, p95 "
           f"{100 * np.percentile(before[lit], 95):.2f}%, ring max {100 * before[ring].max():.2f}%")
-    assert err[lit].mean() <= 0.008 and p95 <= 0.03 and abs(bias) <= 0.01
-    assert err[ring].max() <= 0.08
+    band = (dc > 2.0 * r) & (dc <= 3.0 * r) & allv              # the floor 2-3 r in front of the spot
+    assert band.sum() >= 30
+    assert err[band].mean() <= 0.01 and abs((y[band] - yr[band]).sum() / yr[band].sum()) <= 0.01
+    assert err[lit].mean() <= 0.006 and p95 <= 0.02 and abs(bias) <= 0.005
+    assert err[ring].max() <= 0.04
     assert before[ring].max() > 0.20
-    assert p95_sphere > 3 * p95
+    assert sphere_cone[lit].mean() > 2.5 * err[lit].mean()
 
 
 def test_soft_falloff_and_spot_radius_are_exported(addon):

@@ -717,8 +717,8 @@ def test_tree_bounds_hold_near_a_soft_spot_sphere():
     anc, leaf = _oriented_ancestors(forest)
     r = 0.3
     ang = np.linspace(0, 2 * math.pi, 9, endpoint=False)
-    xy = [(0.3 + s * r * math.cos(a), s * r * math.sin(a)) for s in (0.5, 0.9, 1.2, 1.6, 0.98 * float(DISK_MAP_SPOT), 2.5)
-          for a in ang]
+    xy = [(0.3 + s * r * math.cos(a), s * r * math.sin(a))
+          for s in (0.5, 0.9, 1.2, 1.6, 2.5, 0.98 * float(DISK_MAP_SPOT), 1.02 * float(DISK_MAP_SPOT)) for a in ang]
     points = _floor_points(xy)
     p = len(xy)
     pt = np.repeat(np.arange(p), anc.size)
@@ -728,6 +728,17 @@ def test_tree_bounds_hold_near_a_soft_spot_sphere():
                                forest.cone_axis[nodes], forest.cone_cos[nodes], soft_ball=forest.soft_ball[nodes])
     assert (mg[:, 0] > 0).sum() > 10000
     assert np.all(ub >= mg), (mg - ub).max()
+    # where every pair of a node is the disk's (bounds.soft_disk_only: its lights all the sphere's, x
+    # within the map radius) the disk's bound alone: there the usual one (the sphere's lights, no cone)
+    # was most of it (cuts reached max_cut at the cone's edge)
+    only = bounds.soft_disk_only(points.position[pt], forest.soft_ball[nodes])
+    usual = bounds.upper_bound_mg("oriented", points, pt, forest.bbox_min[nodes], forest.bbox_max[nodes],
+                                  forest.cone_axis[nodes], forest.cone_cos[nodes])
+    lit = only & (usual[:, 0] > 0) & np.isfinite(usual[:, 0])
+    assert lit.sum() > 10000 and np.any(~only & (mg[:, 0] > 0))
+    print(f"disk pairs only: {int(only.sum())} pairs; bound below the usual one at "
+          f"{100 * (ub[lit, 0] < usual[lit, 0]).mean():.0f}% of them, median ratio {np.median(ub[lit, 0] / usual[lit, 0]):.3g}")
+    assert np.median(ub[lit, 0] / usual[lit, 0]) < 0.5
     rows, with_cone = bounds.soft_inside_bound(points, pt, forest.soft_ball[nodes])
     behind = np.take(points.position[:, 0], np.take(pt, rows)) < 0.3 - 1.5 * r
     assert behind.sum() > 100
@@ -735,3 +746,22 @@ def test_tree_bounds_hold_near_a_soft_spot_sphere():
     ones[:, 12] = -2
     _, without = bounds.soft_inside_bound(points, pt[rows], ones)
     assert np.all(with_cone <= without) and np.median(with_cone[behind, 0] / without[behind, 0]) < 0.1
+
+
+def test_lightcuts_near_a_soft_spot_sphere_within_bounds_and_exact_at_error_0():
+    """The spot sphere over the floor (the disk's pairs out to DISK_MAP_SPOT
+    r, bounded by the disk's bound alone where every pair of a node is the
+    disk's: bounds.soft_disk_only): Lightcuts at 2% keeps every pixel
+    within its cut's error bound (plain, block cuts), and at error 0 it
+    equals the exact reference."""
+    scene = _floor_spot_scene()
+    renderer = Renderer(scene)
+    try:
+        ref = renderer.render(RenderSettings(reference=True))
+        for kw in (dict(block_cuts=False, visibility_grid=False), dict(block_cuts=True, visibility_grid=False)):
+            result = renderer.render(RenderSettings(error=0.02, **kw))
+            assert_within_cut_bound(result, ref, str(kw))
+            img = renderer.render(RenderSettings(error=0.0, max_cut=10 ** 7, **kw)).radiance
+            np.testing.assert_allclose(img, ref.radiance, rtol=2e-4, atol=1e-6 * ref.radiance.max(), err_msg=str(kw))
+    finally:
+        renderer.close()
