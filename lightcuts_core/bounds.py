@@ -343,30 +343,99 @@ def ashikhmin_shirley_d_bound(cos_lobe_ub, cos_back_ub, a2_lo, a2_hi=None):
     return out * np.float32(1 + 1e-5)
 
 
-def transmission_d_bound(a2_lo, a2_hi=None):
+def transmission_d_bound(a2_lo, a2_hi=None, peak=None):
     """Upper bound (r,) float32 of the D factor of a glass's transmission
     lobe, M <= F K D (dielectric.py, "The transmission lobe"; K
-    dielectric.transmission_k): GGX's peak D(n) = 1 / (pi a2) at the least
-    a2 (widened lobes only raise a2), over every light direction (the lobe's
-    direction dependence is not bounded here), rounded up by 1e-5."""
-    a2 = np.maximum(np.asarray(a2_lo, np.float32), np.float32(1e-12))
-    return np.float32(1 + 1e-5) / (np.float32(np.pi) * a2)
+    dielectric.transmission_k), for a2 in [a2_lo, a2_hi] (None: a2_lo).
+
+    peak None: GGX's peak D(n) = 1 / (pi a2) at the least a2 (widened
+    lobes only raise a2), over every light direction, rounded up by 1e-5.
+    peak = (cos_peak_ub, eta, cos_o) (r,) each: the lights' directions wi
+    have cos(wi, t) <= cos_peak_ub about the smooth refraction direction t
+    of the view (the lobe's peak), eta and cos_o = n.wo > 0 the rows' (view
+    side); then sin^2(n, h) >= sin^2(transmission_half_angle_lb) and
+    ggx_d_bound of that angle bounds D."""
+    if peak is None:
+        a2 = np.maximum(np.asarray(a2_lo, np.float32), np.float32(1e-12))
+        return np.float32(1 + 1e-5) / (np.float32(np.pi) * a2)
+    return ggx_d_bound(_peak_cos(*peak), a2_lo, a2_hi)
 
 
-def beckmann_transmission_d_bound(a2_lo, a2_hi=None):
+def beckmann_transmission_d_bound(a2_lo, a2_hi=None, peak=None):
     """transmission_d_bound of a Beckmann glass's transmission lobe: the
     largest Beckmann D over every half vector (beckmann_d_bound of no
-    angle to the peak) for a2 in [a2_lo, a2_hi]."""
-    return beckmann_d_bound(np.ones(np.shape(a2_lo), np.float32), a2_lo, a2_hi)
+    angle to the peak) for a2 in [a2_lo, a2_hi]; with peak (as there),
+    beckmann_d_bound of transmission_half_angle_lb."""
+    if peak is None:
+        return beckmann_d_bound(np.ones(np.shape(a2_lo), np.float32), a2_lo, a2_hi)
+    return beckmann_d_bound(_peak_cos(*peak), a2_lo, a2_hi)
 
 
-def distribution_d_bound(kinds, cos_lobe_ub, cos_back_ub, a2_lo, a2_hi=None):
+def _refraction_stretch(c, k):
+    """(r,) L(c) = |c / sqrt(c^2 - k) - 1| (transmission_half_angle_lb), inf
+    where c^2 <= k (total internal reflection)."""
+    q = c * c - k
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(q > 0, np.abs(c / np.sqrt(np.maximum(q, 1e-300)) - 1), np.inf)
+
+
+def transmission_half_angle_lb(cos_peak_ub, eta, cos_o) -> np.ndarray:
+    """(r,) float64 phi_lo <= pi / 2: every microfacet normal h through which
+    the view wo refracts into a light direction wi with cos(wi, t) <=
+    cos_peak_ub (t the refraction of wo through n, the lobe's peak) has
+    angle(h, n) > phi_lo (0 where t does not exist: total internal
+    reflection at n); eta (r,) the relative index, cos_o = n.wo (r,).
+
+    The refraction wi(h) of wo through h (dielectric.refract) moves with h
+    by at most L(c) = |c / sqrt(c^2 - k) - 1| (angle per angle), c = wo.h,
+    k = 1 - eta^2: in the plane of wo and h it turns by (1 - cos_o' /
+    (eta cos_t')) per turn of h (Snell's law about h; eta cos_t' =
+    sqrt(c^2 - k)), across it by |H'| / eta = |c - sqrt(c^2 - k)| / eta,
+    no more. L decreases in c; eta > 1: L < 1. Along the arc from n to an
+    h at angle phi from n, c >= cos(theta_o + phi) (theta_o = angle(wo,
+    n)), and the arc stays where wo refracts (c > sqrt(k), eta < 1; c > 0,
+    eta > 1: a cap about wo, convex). So angle(wi, t) <= Theta(phi) = phi
+    L(max(cos(theta_o + phi), 0)), increasing in phi. With theta =
+    acos(cos_peak_ub) and L0 = L(cos theta_o) (at n): Theta(phi) >= phi
+    L0, so Theta(phi) < theta needs phi < theta / L0, where L <= L1 =
+    L(max(cos(theta_o + theta / L0), 0)); any phi < theta / L1 (<= theta /
+    L0) has Theta(phi) <= phi L1 < theta. A pair at angle theta or more
+    from t has Theta(angle(h, n)) >= theta: angle(h, n) >= phi_lo = theta
+    / L1 (eta > 1: also >= theta, as L < 1), shrunk by 1e-4 relative."""
+    eta = np.asarray(eta, np.float64)
+    cos_o = np.clip(np.asarray(cos_o, np.float64), 0, 1)
+    theta = np.arccos(np.clip(np.asarray(cos_peak_ub, np.float64), -1, 1))
+    theta_o = np.arccos(cos_o)
+    k = 1 - eta * eta
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        phi1 = np.minimum(theta / _refraction_stretch(cos_o, k), np.pi)          # theta / L0
+        phi1 = np.where(np.isnan(phi1), 0, phi1)
+        l1 = _refraction_stretch(np.maximum(np.cos(np.minimum(theta_o + phi1, np.pi)), 0), k)
+        phi = np.where(l1 > 0, theta / l1, np.pi)
+    phi = np.where(eta > 1, np.maximum(phi, theta), phi)
+    phi = np.where(cos_o * cos_o > k, phi, 0)                                  # t exists
+    return np.minimum(np.nan_to_num(phi, nan=0.0), 0.5 * np.pi) * (1 - 1e-4)
+
+
+def _peak_cos(cos_peak_ub, eta, cos_o) -> np.ndarray:
+    """(r,) float32 c with (1 - c) / 2 = sin^2(phi_lo) (phi_lo =
+    transmission_half_angle_lb): c = cos(2 phi_lo), rounded up, the
+    argument of ggx_d_bound / beckmann_d_bound (which take half the angle
+    off their peak)."""
+    phi = transmission_half_angle_lb(cos_peak_ub, eta, cos_o)
+    return np.minimum(np.cos(2 * phi) + 1e-7, 1).astype(np.float32)
+
+
+def distribution_d_bound(kinds, cos_lobe_ub, cos_back_ub, a2_lo, a2_hi=None, peak=None):
     """Upper bound (r,) float32 of the D factor of M <= F K D (shading.ggx_table's
     K) of every distribution whose bit 1 << microfacet.DIST_* is set in
     kinds (r,) int: ggx_d_bound, beckmann_d_bound, ashikhmin_shirley_d_bound
     (their max where several are set: a block's points). cos_back_ub (r,)
     is read for Ashikhmin-Shirley rows only. A glass's transmission lobe
-    (DIST_GGX_TRANSMISSION) gets transmission_d_bound."""
+    (DIST_GGX_TRANSMISSION, DIST_BECKMANN_TRANSMISSION) gets
+    transmission_d_bound / beckmann_transmission_d_bound, with peak =
+    (cos_peak_ub, eta, cos_o) (r,) each (read on those rows) their bound
+    off the refraction peak, without it their peak."""
     from .microfacet import (DIST_ASHIKHMIN_SHIRLEY, DIST_BECKMANN, DIST_BECKMANN_TRANSMISSION, DIST_GGX,
                              DIST_GGX_TRANSMISSION)
     kinds = np.asarray(kinds).astype(np.int64)
@@ -382,7 +451,7 @@ def distribution_d_bound(kinds, cos_lobe_ub, cos_back_ub, a2_lo, a2_hi=None):
         lo = np.take(a2_lo, r)
         hi = None if a2_hi is None else np.take(a2_hi, r)
         if fn is transmission_d_bound or fn is beckmann_transmission_d_bound:
-            d = fn(lo, hi)
+            d = fn(lo, hi, None if peak is None else tuple(np.take(v, r) for v in peak))
         elif fn is None:
             d = ashikhmin_shirley_d_bound(np.take(cos_lobe_ub, r), np.take(cos_back_ub, r), lo, hi)
         else:
@@ -538,10 +607,12 @@ def _glossy_lobe(points, rows, gi, c2, s, m2, widen=0.0):
         sel = [np.take(v, gg) for v in c2g], [np.take(v, gg) for v in sg], np.take(m2g, gg)
         cos_back = _cos_ub_cols(_frame_cols(np.take(points.frame_back, rows_g, axis=0)), *sel)
     if dist.any():
-        # (Beckmann and Ashikhmin-Shirley rows: their D bound, distribution_d_bound)
+        # (Beckmann and Ashikhmin-Shirley rows: their D bound, distribution_d_bound;
+        # transmission rows: theirs off the refraction peak, _transmission_peak)
         d = np.zeros(rows.shape[0], np.float32)
         d[gg] = distribution_d_bound(1 << np.take(dist, gg).astype(np.int64), np.take(cos_lobe, gg), cos_back,
-                                     np.take(a2, gg), None if a2_hi is None else np.take(a2_hi, gg))
+                                     np.take(a2, gg), None if a2_hi is None else np.take(a2_hi, gg),
+                                     _transmission_peak(points, rows_g, np.take(dist, gg), c2g, sg, m2g, gg))
     else:
         d = ggx_d_bound(cos_lobe, a2, a2_hi)
     d *= np.take(cols[16], rows)
@@ -550,6 +621,58 @@ def _glossy_lobe(points, rows, gi, c2, s, m2, widen=0.0):
     # the GGX rows' ggx_table rows, columns contiguous (shading.ggx_columns)
     spec[gg] = ggx_fresnel_bound(np.take(cols, rows_g, axis=1).T, cos_back, terms)
     return lobe, d, spec
+
+
+def transmission_peak_frames(points) -> tuple:
+    """((P,3,3) float32 frames about the smooth refraction direction t of
+    the view through the normal, the transmission lobes' peak; (P,) bool t
+    exists) of the batch's transmission rows (dielectric.refract of wo
+    through the view side's normal, ggx_table's wo, normal and eta; other
+    rows: a frame about the normal, False), cached on the batch with its
+    ggx_table."""
+    from .microfacet import TRANSMISSION_DISTS
+    from .shading import _frame, ggx_table
+    t = ggx_table(points)
+    cached = getattr(points, "_peak_t", None)
+    if cached is not None and cached[0] is t:
+        return cached[1]
+    from .dielectric import refract
+    n = t.shape[0]
+    direction = np.array(t[:, 20:23], np.float64)
+    ok = np.zeros(n, bool)
+    r = np.flatnonzero(np.isin(t[:, 23], TRANSMISSION_DISTS) & (t[:, 16] > 0))
+    if r.size:
+        nv = -t[r, 20:23].astype(np.float64)                       # the view side's normal
+        peak, good = refract(t[r, 17:20].astype(np.float64), nv, t[r, 1].astype(np.float64))
+        direction[r] = np.where(good[:, None], peak, direction[r])
+        ok[r] = good
+    norm = np.linalg.norm(direction, axis=1, keepdims=True)
+    direction = np.where(norm > 0, direction / np.maximum(norm, 1e-30), [0, 0, 1])
+    out = (_frame(direction.astype(np.float32)), ok)
+    points._peak_t = (t, out)
+    return out
+
+
+def _transmission_peak(points, rows_g, dist_g, c2g, sg, m2g, gg):
+    """distribution_d_bound's peak argument (cos_peak_ub, eta, cos_o) (g,) for
+    _glossy_lobe's GGX pairs gg (their points rows_g, distributions dist_g;
+    c2g, sg, m2g the glossy pairs' box terms): the box trick about each
+    transmission row's peak frame (transmission_peak_frames), 1 where the
+    peak does not exist (no bound off it); None without transmission rows."""
+    from .microfacet import TRANSMISSION_DISTS
+    tr = np.flatnonzero(np.isin(dist_g, TRANSMISSION_DISTS))
+    if tr.size == 0:
+        return None
+    frames, ok = transmission_peak_frames(points)
+    pt = np.take(rows_g, tr)
+    sel = np.take(gg, tr)
+    cos_peak = np.ones(gg.shape[0], np.float32)
+    c = _cos_ub_cols(_frame_cols(np.take(frames, pt, axis=0)), [np.take(v, sel) for v in c2g],
+                     [np.take(v, sel) for v in sg], np.take(m2g, sel))
+    c *= LOBE_INFLATE
+    cos_peak[tr] = np.where(np.take(ok, pt), np.minimum(c, 1), 1)
+    cols = ggx_columns(points)
+    return cos_peak, np.take(cols[1], rows_g), np.take(cols[14], rows_g)
 
 
 def _glossy_rows(points, sel, any_glossy):

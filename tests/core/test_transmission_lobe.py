@@ -184,6 +184,103 @@ def test_transmission_bound_holds_at_the_refraction_peak():
     assert np.median((mg / b)[head_on & (mg.max(1) > 0), 0]) > 0.1
 
 
+def _views_and_normals(rng, p):
+    """p (view side normal nv, view wo, eta): views head-on to grazing,
+    eta entering 1.05-2.5 or leaving 1 / that, a quarter of the leaving
+    views within 2 degrees inside the critical angle (the lobe's widest)."""
+    nv, wo = test_microfacet.random_views(rng, p)
+    ior = rng.uniform(1.05, 2.5, p)
+    eta = np.where(rng.random(p) < 0.5, ior, 1 / ior)
+    crit = (eta < 1) & (rng.random(p) < 0.25)
+    t = np.cross(nv, unit(rng, p))
+    t /= np.linalg.norm(t, axis=1, keepdims=True)
+    theta = np.arcsin(np.minimum(eta, 1)) - np.radians(rng.uniform(0, 2, p))
+    wo = np.where(crit[:, None], nv * np.cos(theta)[:, None] + t * np.sin(theta)[:, None], wo)
+    return nv, wo, eta
+
+
+def test_half_angle_bound_holds_for_every_refraction():
+    """bounds.transmission_half_angle_lb: for random views, relative indices
+    (entering, leaving, near the critical angle) and microfacet normals h
+    (near n and anywhere wo refracts), the light direction wi that wo
+    refracts into through h is at some angle theta from the peak t; the
+    angle of h from n is at least the bound of cos theta (float64); and the
+    bound is not the peak's (0): the median ratio to the true angle is
+    above 0.5 entering, above 0.3 leaving within 0.05 radian of n (further
+    off, near the critical angle, the leaving bound may be 0)."""
+    from lightcuts_core.bounds import transmission_half_angle_lb
+    rng = np.random.default_rng(930)
+    p = 200000
+    nv, wo, eta = _views_and_normals(rng, p)
+    peak, ok = dielectric.refract(wo, nv, eta)
+    # h: about n by up to 1 (a fifth 0.05) radian, on the view's side
+    spread = np.where(rng.random(p) < 0.2, 0.05, 1.0) * rng.random(p)
+    t = np.cross(nv, unit(rng, p))
+    t /= np.linalg.norm(t, axis=1, keepdims=True)
+    h = nv * np.cos(spread)[:, None] + t * np.sin(spread)[:, None]
+    wi, refracts = dielectric.refract(wo, h, eta)
+    keep = ok & refracts & (np.sum(h * nv, 1) > 0)
+    cos_t = np.clip(np.sum(wi * peak, 1), -1, 1)[keep]
+    angle_h = np.arctan2(np.linalg.norm(np.cross(h, nv), axis=1), np.sum(h * nv, 1))[keep]
+    lb = transmission_half_angle_lb(cos_t, eta[keep], np.sum(wo * nv, 1)[keep])
+    assert keep.sum() > p // 2
+    bad = lb > angle_h
+    assert not bad.any(), (int(bad.sum()), lb[bad][:5], angle_h[bad][:5])
+    entering = (eta[keep] > 1) & (angle_h > 1e-3)
+    assert np.median(lb[entering] / angle_h[entering]) > 0.5
+    leaving = (eta[keep] < 1) & (angle_h > 1e-3) & (angle_h < 0.05)
+    assert np.median(lb[leaving] / angle_h[leaving]) > 0.3
+
+
+@pytest.mark.parametrize("kind", ["omni", "directional"])
+def test_transmission_bound_holds_off_the_refraction_peak(kind):
+    """Small boxes at 0-90 degrees off the smooth refraction direction (the
+    bound off the peak, bounds._transmission_peak; views near the critical
+    angle too): omni lights in them (directional: directions in them) stay
+    within the bound, and it is tighter than the peak's (D <= 1 / (pi a2))
+    for most pairs 20 degrees off or more."""
+    from lightcuts_core import bounds
+    rng = np.random.default_rng(940 if kind == "omni" else 941)
+    pts = transmission_points(rng, P)
+    nv, wo, eta = _views_and_normals(rng, P)
+    pts = ShadingPoints(pts.position, -nv, -nv, wo, np.zeros((P, 3)), pts.specular, np.zeros(P),
+                        ggx=np.column_stack([pts.ggx[:, :1], eta, pts.ggx[:, 2:]]).astype(np.float32))
+    peak, ok = dielectric.refract(wo, nv, eta)
+    keep = np.flatnonzero(ok & (ggx_table(pts)[:, 14] >= 1e-4))
+    pts, peak = pts.take(keep), peak[keep]
+    p = len(pts)
+    ang = np.radians(rng.uniform(0, 90, p))
+    t = np.cross(peak, unit(rng, p))
+    t /= np.linalg.norm(t, axis=1, keepdims=True)
+    d = peak * np.cos(ang)[:, None] + t * np.sin(ang)[:, None]
+    half = rng.choice([1e-3, 2e-2, 0.1], p)[:, None] * np.ones(3)
+    if kind == "omni":
+        c = pts.position.astype(np.float64) + d * rng.uniform(1, 20, p)[:, None]
+        half = half * np.linalg.norm(c - pts.position, axis=1, keepdims=True)
+    else:
+        c = d
+    bmin, bmax = (c - half).astype(np.float32), (c + half).astype(np.float32)
+    bound = upper_bound_mg(kind, pts, np.arange(p), bmin, bmax)
+    pos = lights_in_boxes(rng, bmin, bmax, K)
+    if kind == "omni":
+        lights = dict(omni_position=pos, omni_spot_axis=np.zeros((p * K, 3), np.float32),
+                      omni_spot_cos_half=np.full(p * K, -2, np.float32), omni_spot_blend=np.zeros(p * K, np.float32))
+    else:
+        pos = pos / np.linalg.norm(pos, axis=1, keepdims=True)
+        lights = dict(directional_direction=pos.astype(np.float32))
+    intensity = rng.random((p, 3)).astype(np.float32)
+    _check(kind, pts, bound, lights, K, intensity, NodeTable(bmin, bmax, intensity), np.arange(p))
+    off = bounds._transmission_peak
+    try:
+        bounds._transmission_peak = lambda *a: None
+        at_peak = upper_bound_mg(kind, pts, np.arange(p), bmin, bmax)
+    finally:
+        bounds._transmission_peak = off
+    assert np.all(bound <= at_peak * (1 + 1e-5))
+    far = (np.degrees(ang) > 20) & (at_peak[:, 1] > 0)
+    assert np.mean(bound[far, 1] < 0.5 * at_peak[far, 1]) > 0.5
+
+
 # -- in renders ----------------------------------------------------------------------
 
 
