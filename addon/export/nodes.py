@@ -725,24 +725,43 @@ def build_program(material, textures: TextureTable):
     if surface is None:
         surface = builder.emit("bsdf_diffuse", [[0.8, 0.8, 0.8], None])
     # (a linked Displacement / Volume is named by unsupported.py)
-    # glossy lobes of different roughness merge into one (shader_nodes.resolve)
-    rough = set()
-    for op in builder.ops:
-        if op.kind in ("principled", "bsdf_glossy"):
-            r = op.args[2] if op.kind == "principled" else op.args[1]
-            rough.add(round(float(np.clip(r[0], 0, 1)), 3) if isinstance(r, list) else ("varying", op.out))
-    if len(rough) > 1:
-        shown = sorted(str(r) if not isinstance(r, tuple) else "textured" for r in rough)
-        builder.problems.append(f"glossy closures of roughness {', '.join(shown)} are rendered as one lobe "
-                                "of their weighted roughness")
-    # ... and of different distributions into one of the distribution of
-    # their largest weight (shader_nodes.resolve)
+    # glossy lobes of different roughness merge into one (shader_nodes.resolve),
+    # a rough Glass BSDF's reflection among them; rough dielectrics' refractions
+    # (Glass, Refraction, a Principled BSDF's transmission) into one
+    # transmission lobe of their weighted roughness (shader_nodes.Bundle.trough_*)
     from lightcuts_core.surface import MIRROR_ROUGHNESS
 
-    def _rough_glass(op):   # (a rough Glass BSDF: its reflection a lobe of its distribution)
+    def _rough_dielectric(op):   # (its roughness above the mirror threshold, or textured)
         r = op.args[3] if len(op.args) > 3 else None
-        return op.params.get("reflect", True) and r is not None and (
-            not isinstance(r, list) or float(r[0]) > MIRROR_ROUGHNESS)
+        return r is not None and (not isinstance(r, list) or float(r[0]) > MIRROR_ROUGHNESS)
+
+    def _rough_glass(op):   # (a rough Glass BSDF: its reflection a lobe of its distribution)
+        return op.params.get("reflect", True) and _rough_dielectric(op)
+
+    def _key(op, r):
+        return round(float(np.clip(r[0], 0, 1)), 3) if isinstance(r, list) else ("varying", op.out)
+
+    def _shown(values):
+        return ", ".join(sorted(str(r) if not isinstance(r, tuple) else "textured" for r in values))
+
+    rough, rough_t = set(), set()
+    for op in builder.ops:
+        if op.kind in ("principled", "bsdf_glossy") or (op.kind == "dielectric" and _rough_glass(op)):
+            rough.add(_key(op, op.args[{"principled": 2, "bsdf_glossy": 1}.get(op.kind, 3)]))
+        if op.kind == "dielectric" and _rough_dielectric(op):
+            rough_t.add(_key(op, op.args[3]))
+        elif op.kind == "principled" and op.args[8] != [0.0] and op.args[8] != [0]:
+            r = op.args[2]
+            if not isinstance(r, list) or float(r[0]) > MIRROR_ROUGHNESS:
+                rough_t.add(_key(op, r))
+    if len(rough) > 1:
+        builder.problems.append(f"glossy closures of roughness {_shown(rough)} are rendered as one lobe "
+                                "of their weighted roughness")
+    if len(rough_t) > 1:
+        builder.problems.append(f"glass and refraction closures of roughness {_shown(rough_t)} are rendered as "
+                                "one transmission lobe of their weighted roughness")
+    # ... and of different distributions into one of the distribution of
+    # their largest weight (shader_nodes.resolve)
     dists = {op.params.get("distribution", "GGX") for op in builder.ops
              if op.kind in ("principled", "bsdf_glossy") or (op.kind == "dielectric" and _rough_glass(op))}
     if len(dists) > 1:

@@ -320,6 +320,36 @@ def test_two_glossy_roughnesses_warn(addon):
     assert any("'TwoLobes'" in w and "roughness" in w for w in warnings), warnings
 
 
+def test_glass_and_refraction_roughnesses_warn(addon):
+    """A rough Glass BSDF's reflection merges with the material's glossy
+    lobes (shader_nodes.resolve) and rough Glass / Refraction BSDFs'
+    refractions into one transmission lobe of their weighted roughness
+    (shader_nodes.Bundle.trough_*): two roughnesses of either are named in a
+    warning; a smooth glass (a delta, no lobe) or the same roughness twice
+    is not."""
+    cases = (  # (closure a, its roughness, closure b, its roughness, glossy warned, transmission warned)
+        ('ShaderNodeBsdfGlass', 0.2, 'ShaderNodeBsdfGlossy', 0.6, True, False),
+        ('ShaderNodeBsdfGlass', 0.0, 'ShaderNodeBsdfGlossy', 0.6, False, False),
+        ('ShaderNodeBsdfGlass', 0.2, 'ShaderNodeBsdfRefraction', 0.6, False, True),
+        ('ShaderNodeBsdfRefraction', 0.3, 'ShaderNodeBsdfRefraction', 0.5, False, True),
+        ('ShaderNodeBsdfGlass', 0.3, 'ShaderNodeBsdfGlass', 0.3, False, False),
+        ('ShaderNodeBsdfGlass', 0.3, 'ShaderNodeBsdfGlass', 0.7, True, True),
+    )
+    for i, (kind_a, rough_a, kind_b, rough_b, glossy, transmission) in enumerate(cases):
+        mat, nt, out = _material(f"Rough{i}")
+        mix = _node(nt, 'ShaderNodeMixShader', Fac=0.5)
+        a = _node(nt, kind_a, Roughness=rough_a)
+        b = _node(nt, kind_b, Roughness=rough_b)
+        nt.links.new(a.outputs[0], mix.inputs[1])
+        nt.links.new(b.outputs[0], mix.inputs[2])
+        nt.links.new(mix.outputs[0], out.inputs["Surface"])
+        _, warnings = _convert(mat)
+        named = [w for w in warnings if f"'{mat.name}'" in w]
+        assert any("glossy closures of roughness" in w for w in named) is glossy, (cases[i], warnings)
+        assert any("glass and refraction closures of roughness" in w and f"{rough_a}" in w and f"{rough_b}" in w
+                   for w in named) is transmission, (cases[i], warnings)
+
+
 def test_two_glossy_distributions_warn(addon):
     """Glossy closures of different distributions in one material become one
     lobe (shader_nodes.resolve: the distribution of the largest weight),
