@@ -198,13 +198,21 @@ class Bundle:
     # (P,) the part of trough_w of Beckmann interfaces (the rest GGX; resolve
     # gives the point's rough refraction the distribution of the larger part)
     trough_beckmann_w: np.ndarray
+    # (P,) the luminance of smooth rough-dielectric closures' weights
+    # (add_rough_dielectric's rows at or below the mirror roughness) and its
+    # part of Beckmann ones: Filter Glossy makes them rough glass of their
+    # distribution (Cycles' bsdf_microfacet_blur raises alpha only;
+    # surface._blurred_glass), resolve's transmission_distribution where
+    # no rough refraction decides it
+    smooth_glass_w: np.ndarray
+    smooth_beckmann_w: np.ndarray
 
     @staticmethod
     def zeros(n: int) -> "Bundle":
         z3 = lambda: np.zeros((n, 3), np.float32)  # noqa: E731
         z1 = lambda: np.zeros(n, np.float32)  # noqa: E731
         return Bundle(z3(), z3(), z3(), z3(), z3(), z3(), z1(), z1(), z1(), z1(), z3(), z3(), z3(), z3(), z3(),
-                      z1(), z1(), z3(), z1(), z1(), z1(), z1(), z1(), z3(), z1())
+                      z1(), z1(), z3(), z1(), z1(), z1(), z1(), z1(), z3(), z1(), z1(), z1())
 
     def scaled(self, w: np.ndarray) -> "Bundle":
         w = np.asarray(w, np.float32)
@@ -285,10 +293,15 @@ class Bundle:
         # R = (1 - k) + k F_d of the reflection weight: constant (1 - k), F weight k
         reflection_f = reflection * fresnel_scale
         reflection_c = reflection * (1 - fresnel_scale)
+        s1 = smooth.astype(np.float32)
+        # (smooth rows: their weight's luminance, Beckmann's part, for Filter Glossy)
+        sw = np.maximum((refraction + reflection_f + reflection_c) @ LUMINANCE, 0) * s1
+        self.smooth_glass_w = self.smooth_glass_w + sw
+        if distribution == microfacet.DIST_BECKMANN:
+            self.smooth_beckmann_w = self.smooth_beckmann_w + sw
         if smooth.all():
             self.add_dielectric(refraction, reflection_f, ior, normal, fresnel, reflection_c)
             return
-        s1 = smooth.astype(np.float32)
         self.add_dielectric(refraction * s1[:, None], reflection_f * s1[:, None], ior, normal * s1[:, None],
                             fresnel, reflection_c * s1[:, None])
         r1 = 1.0 - s1
@@ -419,9 +432,11 @@ def resolve(bundle: Bundle, shading_normal: np.ndarray) -> Terms:
         specular = np.where(is_ggx[:, None], (bundle.specular * cover).astype(np.float32), specular)
         exponent = np.where(is_ggx, 0, exponent).astype(np.float32)
     rough_t = t_rough = t_dist = None
-    if bundle.trough_beckmann_w.max(initial=0) > 0:
-        t_dist = np.where(bundle.trough_beckmann_w > 0.5 * bundle.trough_w, microfacet.DIST_BECKMANN,
-                          microfacet.DIST_GGX).astype(np.int8)
+    if bundle.trough_beckmann_w.max(initial=0) > 0 or bundle.smooth_beckmann_w.max(initial=0) > 0:
+        # (the larger part of the rough refractions' weight; without one, of the smooth ones')
+        beckmann = np.where(bundle.trough_w > 0, bundle.trough_beckmann_w > 0.5 * bundle.trough_w,
+                            bundle.smooth_beckmann_w > 0.5 * bundle.smooth_glass_w)
+        t_dist = np.where(beckmann, microfacet.DIST_BECKMANN, microfacet.DIST_GGX).astype(np.int8)
     if bundle.rough_transmission.max(initial=0) > 0:
         # (the multiscatter weight may exceed 1: not clipped)
         rough_t = np.clip(bundle.rough_transmission * cover, 0, None).astype(np.float32)

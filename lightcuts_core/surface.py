@@ -220,8 +220,12 @@ def _blurred_glass(sample: SurfaceSample, hit: SurfaceHit) -> SurfaceSample:
     refraction (W = 1, a sharp glass's compensation), its reflection a GGX
     lobe of Fresnel A + C F_d(c, eta) (A the reflection's constant, C its
     F weight; eta = ior through the front face, 1 / ior through the back), added to the point's
-    GGX lobe if it has one (its eta kept). Points with a Phong lobe and no
-    GGX lobe stay smooth."""
+    GGX lobe if it has one (its eta and distribution kept). A smooth
+    Beckmann glass (transmission_distribution, shader_nodes.Bundle's
+    smooth_beckmann_w) stays Beckmann: its refraction is sampled from
+    Beckmann's normals and a new reflection lobe is Beckmann (Cycles'
+    bsdf_microfacet_blur raises alpha only). Points with a Phong lobe and
+    no GGX lobe stay smooth."""
     floor = np.asarray(hit.alpha_floor, np.float64)
     rough = np.sqrt(np.maximum(floor, 0))
     n = len(sample)
@@ -249,7 +253,10 @@ def _blurred_glass(sample: SurfaceSample, hit: SurfaceHit) -> SurfaceSample:
         sample.transmission_roughness = sample.transmission_roughness.copy()
     sample.rough_transmission[rows] += sample.transmission[rows]
     sample.transmission_roughness[rows] = np.maximum(sample.transmission_roughness[rows], rough[rows])
-    ggx = np.zeros((n, 14), np.float32) if sample.ggx is None else sample.ggx.copy()
+    from .microfacet import DIST_BECKMANN, DIST_COLUMN, GGX_COLUMNS
+    ggx = np.zeros((n, GGX_COLUMNS), np.float32) if sample.ggx is None else sample.ggx.copy()
+    if ggx.shape[1] < GGX_COLUMNS:   # (rows of 14 columns are GGX: microfacet.lobe_distribution)
+        ggx = np.concatenate([ggx, np.zeros((n, GGX_COLUMNS - ggx.shape[1]), np.float32)], axis=1)
     front = np.einsum("ij,ij->i", np.asarray(hit.geo_normal, np.float64)[rows],
                       np.asarray(hit.direction, np.float64)[rows]) < 0
     ior = np.asarray(sample.ior, np.float64)[rows]
@@ -259,6 +266,12 @@ def _blurred_glass(sample: SurfaceSample, hit: SurfaceHit) -> SurfaceSample:
     g[:, 0] = np.maximum(g[:, 0], (floor[rows] ** 2).astype(np.float32))          # a2 = alpha^2
     g[:, 2:5] += constant[rows]                                                 # A: the constant
     g[:, 8:11] += sample.transmission_reflection[rows]                          # C: F_d(c, eta)
+    # a new lobe (no lobe before) of the glass's distribution: Cycles' blur
+    # raises a Beckmann glass's alpha and keeps its Beckmann closure
+    dist = sample.transmission_distribution
+    if dist is not None:
+        g[:, DIST_COLUMN] = np.where(empty & (np.asarray(dist)[rows] == DIST_BECKMANN), DIST_BECKMANN,
+                                     g[:, DIST_COLUMN])
     ggx[rows] = g
     sample.ggx = ggx
     sample.specular = np.array(sample.specular, np.float32, copy=True)

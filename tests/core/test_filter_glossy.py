@@ -216,3 +216,49 @@ def test_smooth_glass_seen_in_a_rough_floor_is_blurred():
     lc = render(scene, reference=False, error=0.0, max_cut=10 ** 6, visibility_grid=False, glossy_samples=4,
                 blur_glossy=1.0)
     np.testing.assert_allclose(lc.radiance, ref.radiance, rtol=2e-5, atol=1e-7)
+
+
+def _glass_program(rough, distribution):
+    """A white Glass BSDF of IOR 1.5, roughness ``rough``, ``distribution``
+    "GGX" or "BECKMANN" (no multiscatter weight, as Cycles' Beckmann glass)."""
+    from lightcuts_core import shader_nodes as sn
+    return sn.Program([sn.Op("dielectric", 0, [[1.0, 1.0, 1.0], [1.5], None, [rough]],
+                             {"reflect": True, "multiscatter": False, "distribution": distribution})], 1, 0).to_json()
+
+
+@pytest.mark.parametrize("distribution, code", [("BECKMANN", mf.DIST_BECKMANN), ("GGX", mf.DIST_GGX)])
+def test_blurred_smooth_glass_keeps_its_distribution(distribution, code):
+    """Filter Glossy on a smooth Glass BSDF keeps its distribution (Cycles
+    5.0.1's bsdf_microfacet_blur raises alpha, the Beckmann glass closure
+    stays Beckmann): the blurred pane's refraction is sampled from Beckmann's
+    normals (transmission_distribution) and its new reflection lobe is
+    Beckmann; a GGX glass stays GGX. Lightcuts at error 0 equals the exact
+    reference, and the Beckmann glass's blurred image differs from the GGX
+    one's."""
+    from lightcuts_core.surface import SurfaceHit, evaluate_surface
+    images = {}
+    for dist in ("GGX", distribution):
+        scene = _floor_and_glass()
+        scene.mat_program = (scene.mat_program[0], _glass_program(0.0, dist), "")
+        scene = scene.validate()
+        n = 2
+        hit = SurfaceHit(tri=np.full(n, 2), u=np.full(n, 0.3, np.float32), v=np.full(n, 0.3, np.float32),
+                         position=np.zeros((n, 3), np.float32), direction=np.tile(np.float32([[0, 1, 0]]), (n, 1)),
+                         normal=np.tile(np.float32([[0, -1, 0]]), (n, 1)),
+                         geo_normal=np.tile(np.float32([[0, -1, 0]]), (n, 1)),
+                         alpha_floor=np.array([0.0, 0.3]))
+        s = evaluate_surface(scene, hit)
+        want = code if dist == distribution else mf.DIST_GGX
+        np.testing.assert_allclose(s.transmission[0], 1.0, rtol=1e-6)         # no floor: smooth
+        assert s.rough_transmission[1].min() > 0.9 and s.transmission[1].max() == 0
+        got = mf.DIST_GGX if s.transmission_distribution is None else s.transmission_distribution[1]
+        assert got == want
+        assert mf.lobe_distribution(s.ggx)[1] == want and s.ggx[1, 0] == pytest.approx(0.3 ** 2, rel=1e-5)
+        images[dist] = render(scene, reference=True, glossy_samples=4, blur_glossy=1.0)
+    if distribution == "BECKMANN":
+        lc = render(scene, reference=False, error=0.0, max_cut=10 ** 6, visibility_grid=False, glossy_samples=4,
+                    blur_glossy=1.0)
+        np.testing.assert_allclose(lc.radiance, images[distribution].radiance, rtol=2e-5, atol=1e-7)
+        diff = np.abs(images["BECKMANN"].radiance - images["GGX"].radiance).mean()
+        assert diff > 1e-3 * images["GGX"].radiance.mean(), diff
+
