@@ -10,7 +10,7 @@ against the same node programs with the plain colours and no normal map
 the textures, the normal map and their nodes differ).
 
     .venv/bin/python tools/bench/bench_textures.py [--width 320 --height 240] [--lights 1000] [--repeat 2] [--split]
-        [--threads N] [--glossy-samples N] [--per-pixel]
+        [--threads N] [--glossy-samples N] [--per-pixel] [--skip-plain] [--counts]
 
 (--split: also textures only and the normal map only; --threads: tile
 threads, default one per core; --glossy-samples: RenderSettings.glossy_samples,
@@ -18,11 +18,17 @@ default the engine's (the GGX lobes of the node programs get the glossy
 bounce, the plain scene's Phong lobes do not); --per-pixel: also plain nodes
 and the normal map only with a cut per pixel (block cuts off), whose cut
 sizes are what the image itself asks for: what block cuts add on top is
-their bounds' and splits' doing.) Every render uses
+their bounds' and splits' doing; --skip-plain: not the plain scene (the
+overheads against plain nodes only); --counts: the first round's pairs
+of the single-point bounds (bounds.error_bound) and of the block bounds
+(blockcuts.group_upper_bound_mg), counted in wrappers.) Every render uses
 the same settings (block cuts, visibility grid off so no cache is
 involved, worker processes off: the shading points are made in this
 process either way). The times are the render's wall times and process
-CPU, best of --repeat, the scenes interleaved (the machine's load drifts).
+CPU, best of --repeat, the scenes interleaved (the machine's load
+drifts), their order reversed every other round; then each render's median
+and range, and its CPU against plain nodes of the same round (the pairs of
+renders closest in time; their median and range over the rounds).
 """
 
 from __future__ import annotations
@@ -30,10 +36,12 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import statistics
 import time
 
 import numpy as np
 
+from lightcuts_core import blockcuts, bounds
 from lightcuts_core import shader_nodes as sn
 from lightcuts_core import surface as surface_module
 from lightcuts_core import testscenes
@@ -147,6 +155,36 @@ def timed_render(scene, settings, repeat):
         renderer.close()
 
 
+def _pct(x):
+    return f"{100 * x:+.1f}%"
+
+
+class _Counting:
+    """Counts the (point, node) pairs of bounds.error_bound and the (block,
+    node) pairs of blockcuts.group_upper_bound_mg while entered (wrappers
+    around the module functions): the context's value is [single-point
+    pairs, block pairs]."""
+
+    def __enter__(self):
+        self.count = [0, 0]
+        self._e, self._g = bounds.error_bound, blockcuts.group_upper_bound_mg
+        count, e, g = self.count, self._e, self._g
+
+        def error_bound(kind, points, point_idx, *rest, **kw):
+            count[0] += int(np.size(point_idx))
+            return e(kind, points, point_idx, *rest, **kw)
+
+        def group_upper_bound_mg(kind, rows, *rest, **kw):
+            count[1] += int(rows.shape[0])
+            return g(kind, rows, *rest, **kw)
+        bounds.error_bound, blockcuts.group_upper_bound_mg = error_bound, group_upper_bound_mg
+        return self.count
+
+    def __exit__(self, *exc):
+        bounds.error_bound, blockcuts.group_upper_bound_mg = self._e, self._g
+        return False
+
+
 # The renders: name, (textures, normal_map) or None for the scene's own
 # plain materials (Phong glossy lobe, no node program).
 VARIANTS = {
@@ -172,11 +210,17 @@ def main(argv=None):
                     help="RenderSettings.glossy_samples (default: the engine's)")
     ap.add_argument("--per-pixel", action="store_true",
                     help="also plain nodes and the normal map only with a cut per pixel")
+    ap.add_argument("--skip-plain", action="store_true",
+                    help="not the plain scene (overheads against plain nodes only)")
+    ap.add_argument("--counts", action="store_true",
+                    help="count the first round's single-point and block bound pairs")
     args = ap.parse_args(argv)
     extra = {} if args.glossy_samples is None else {"glossy_samples": args.glossy_samples}
     settings = RenderSettings(visibility_grid=False, processes=False, threads=args.threads, **extra)
     per_pixel = dataclasses.replace(settings, block_cuts=False)
     names = list(VARIANTS)[:3] + (list(VARIANTS)[3:] if args.split else [])
+    if args.skip_plain:
+        names.remove("plain")
     runs = {name: (name, settings) for name in names}
     if args.per_pixel:
         for name in ("plain nodes", "normal map only"):
@@ -188,24 +232,40 @@ def main(argv=None):
         scenes[name] = scene if VARIANTS[name] is None else textured(scene, *VARIANTS[name])
     # interleaved (plain, plain nodes, textured, ...): the machine's load drifts
     best, cpus = {}, {name: [] for name in names}
-    for _ in range(args.repeat):
-        for name in names:
+    counts = {}
+    for round_ in range(args.repeat):
+        for name in (names if round_ % 2 == 0 else names[::-1]):
             variant, run_settings = runs[name]
-            t, spent, result, cpu = timed_render(scenes[variant], run_settings, 1)
+            if args.counts and round_ == 0:
+                with _Counting() as count:
+                    t, spent, result, cpu = timed_render(scenes[variant], run_settings, 1)
+                counts[name] = count
+            else:
+                t, spent, result, cpu = timed_render(scenes[variant], run_settings, 1)
             cpus[name].append(cpu)
             if name not in best or t < best[name][0]:
                 best[name] = (t, spent, result)
-    t_plain = best["plain"][0]
+    t_plain = best[names[0]][0]
     for name in names:
         t, spent, result = best[name]
         print(f"{args.width}x{args.height}, {args.lights} lights, {name}: {t:.2f} s wall "
-              f"({100 * (t - t_plain) / t_plain:+.1f}% against plain; surfaces {spent:.3f} s), "
-              f"cut mean {result.stats.cut_mean:.1f}, shadow rays/px {result.stats.shadow_rays_per_pixel:.1f}")
+              f"({100 * (t - t_plain) / t_plain:+.1f}% against {names[0]}; surfaces {spent:.3f} s), "
+              f"cut mean {result.stats.cut_mean:.1f}, shadow rays/px {result.stats.shadow_rays_per_pixel:.1f}"
+              + (f", single-point bound pairs {counts[name][0]:,}, block bound pairs {counts[name][1]:,}"
+                 if name in counts else ""))
     cpu = {name: min(c) for name, c in cpus.items()}
     print(f"process CPU (all threads; steadier than wall time on a shared machine), best of {args.repeat}: "
           + ", ".join(f"{name} {cpu[name]:.2f} s" for name in names))
+    print(f"process CPU, median (range) of {args.repeat}: "
+          + ", ".join(f"{name} {statistics.median(cpus[name]):.2f} s ({min(cpus[name]):.2f}-{max(cpus[name]):.2f})"
+                      for name in names))
+    base_cpu = cpus["plain nodes"]
+    print(f"against plain nodes of the same round, median (range) of {args.repeat}: "
+          + ", ".join(f"{name} {_pct(statistics.median(r))} ({_pct(min(r))} to {_pct(max(r))})"
+                      for name in names if name != "plain nodes" and not name.endswith("per pixel")
+                      for r in [[c / b - 1 for c, b in zip(cpus[name], base_cpu)]]))
     block_names = [name for name in names if not name.endswith("per pixel")]
-    for base in ("plain", "plain nodes"):
+    for base in (("plain", "plain nodes") if "plain" in names else ("plain nodes",)):
         print(f"overhead (target <= 15%) against {base}: "
               + ", ".join(f"{name} {100 * (cpu[name] - cpu[base]) / cpu[base]:+.1f}%"
                           for name in block_names if name not in ("plain", base)))
