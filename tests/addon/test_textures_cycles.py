@@ -38,6 +38,18 @@ def compare(img, ref):
             "pixels": int(mask.sum())}
 
 
+def block_errors(img, ref, size=4):
+    """Relative error of each size x size block's summed luminance (blocks
+    whose reference is above 1% of the blocks' mean): issue 13's "no
+    blotches" (as test_specular_cycles.block_errors)."""
+    y, yr = img @ LUMINANCE, ref @ LUMINANCE
+    h, w = (y.shape[0] // size) * size, (y.shape[1] // size) * size
+    by = y[:h, :w].reshape(h // size, size, w // size, size).sum((1, 3))
+    br = yr[:h, :w].reshape(h // size, size, w // size, size).sum((1, 3))
+    keep = br > 0.01 * br.mean()
+    return np.abs(by - br)[keep] / br[keep]
+
+
 def reference(kind):
     from tools.bench.cycles_reference import read_rgb
     path = os.path.join(DATA, f"cycles_tex_{kind}.exr")
@@ -92,13 +104,19 @@ def test_matches_cycles(kind, addon, tmp_path):
 def test_default_surface_matches_cycles(addon, tmp_path):
     """A material-less cube on a material-less floor under a uniform world
     and a 5 degree sun renders as Cycles' default surface (a Principled BSDF
-    at its defaults), not as a Lambert 0.8 (2.6% too bright, measured)."""
+    at its defaults), not as a Lambert 0.8 (2.6% too bright, measured);
+    no blotches where the sky's directional lights are point-sampled: the
+    largest 4x4 block's error <= 5% (issue 13)."""
     img, record = render_lightcuts("default", tmp_path, error=0.005)
-    stats = compare(img, reference("default"))
-    print(f"default: mean |rel err| {100 * stats['mean_rel_err']:.3f}%, bias {100 * stats['bias']:+.3f}%")
+    ref = reference("default")
+    stats = compare(img, ref)
+    blocks = block_errors(img, ref)
+    print(f"default: mean |rel err| {100 * stats['mean_rel_err']:.3f}%, bias {100 * stats['bias']:+.3f}%, "
+          f"largest 4x4 block error {100 * blocks.max():.2f}% of {blocks.size} blocks")
     assert stats["pixels"] > 1000
     assert stats["mean_rel_err"] <= 0.015, stats
     assert abs(stats["bias"]) <= 0.005, stats
+    assert blocks.size > 100 and blocks.max() <= 0.05, blocks.max()
     lc = record["scene"]
     assert set(lc.mat_names) == {"Default"} and lc.mat_program and lc.mat_program[0]
 

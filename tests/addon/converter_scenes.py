@@ -1,0 +1,373 @@
+"""Matched scenes for the converter and procedural nodes that issue 13's
+section 1 lists (Math, Vector Math, Hue/Saturation, RGB Curves,
+Bright/Contrast, Gamma, Invert, Mix, Map Range, Clamp, Separate/Combine,
+Checker, Gradient, Texture Coordinate's Generated and Object outputs,
+Clip / Extend) and node groups, built in code with bpy: the same scene is
+rendered by Cycles (tests/data/make_converter_refs.py, once, kept as EXR
+tests/data/cycles_conv_<kind>.exr) and by the Lightcuts engine
+(tests/addon/test_converters_cycles.py).
+
+Every scene is texture_scenes' floor view (64 x 48 pixels, a black world,
+two suns of angle 0: direct light is exact in both renderers) over two
+planes side by side, each a Lambert (Diffuse BSDF roughness 0) material
+whose Color is the kind's node chain on the plane's UVs (u, v in [0, 1]),
+one variant per plane:
+
+- ``hue_sat``: Hue/Saturation/Value of Saturation 1.8 and 0.5 (Cycles
+  clamps the saturation to [0, 1]: svm_node_hsv's saturatef);
+- ``math``: Arcsine and Arccosine over [-1.5, 1.5] (Cycles clamps their
+  argument: safe_asinf / safe_acosf), Ping-Pong, Wrap, Smooth Minimum,
+  Power, Floored Modulo, Snap;
+- ``vector_math``: Cross Product, Reflect, Fraction, Dot Product,
+  Normalize, Project;
+- ``curves``: RGB Curves with a bent combined and red curve, on a colour
+  whose red channel goes to 1.4 (past the curves' end Cycles extrapolates
+  the end segment when the mapping's Extend is Extrapolated, Blender's
+  default: svm_node_rgb_curves' rgb_ramp_lookup(..., extrapolate)) and at
+  Fac 0.6;
+- ``color_ops``: Bright/Contrast; Gamma then Invert;
+- ``mix``: Mix (colour) Overlay, Screen, Divide, Linear Light; Mix (float);
+- ``map_range``: Map Range (linear, clamped and not) and Clamp (min max);
+- ``procedural``: Checker on Generated coordinates; Gradient (radial,
+  diagonal, easing) through Mapping on Object coordinates;
+- ``coords``: an image texture on Object coordinates (Clip) and on
+  Generated coordinates (Extend);
+- ``group``: one node group (Hue/Saturation and Math inside, a colour and
+  a float input) used twice per material with different inputs, and a
+  nested group.
+"""
+
+from __future__ import annotations
+
+import math
+
+import bpy
+
+import texture_scenes as ts
+
+# the kinds test_converters_cycles renders (and make_converter_refs.py makes)
+KINDS = ("vector_math", "color_ops", "mix", "map_range", "procedural", "coords")
+SAMPLES = 64   # Cycles samples per reference (pixel-centre sampling, suns: no noise but the AA filter's)
+
+
+def _uv(nt):
+    """(u, v) float outputs of the material's UV map."""
+    coords = nt.nodes.new("ShaderNodeTexCoord")
+    sep = nt.nodes.new("ShaderNodeSeparateXYZ")
+    nt.links.new(coords.outputs["UV"], sep.inputs[0])
+    return sep.outputs["X"], sep.outputs["Y"]
+
+
+def _math(nt, op, a, b=None, c=None, clamp=False):
+    """A Math node of operation op; a, b, c sockets or numbers."""
+    node = nt.nodes.new("ShaderNodeMath")
+    node.operation = op
+    node.use_clamp = clamp
+    for i, x in enumerate((a, b, c)):
+        if x is None:
+            continue
+        if isinstance(x, (int, float)):
+            node.inputs[i].default_value = float(x)
+        else:
+            nt.links.new(x, node.inputs[i])
+    return node.outputs[0]
+
+
+def _lin(nt, x, scale, offset):
+    """x * scale + offset (Math Multiply Add)."""
+    return _math(nt, "MULTIPLY_ADD", x, scale, offset)
+
+
+def _rgb(nt, r, g, b):
+    """Combine Color (RGB) of three sockets or numbers."""
+    node = nt.nodes.new("ShaderNodeCombineColor")
+    for i, x in enumerate((r, g, b)):
+        if isinstance(x, (int, float)):
+            node.inputs[i].default_value = float(x)
+        else:
+            nt.links.new(x, node.inputs[i])
+    return node.outputs[0]
+
+
+def _uv_colour(nt):
+    """A colour that varies over the plane: (0.05 + 0.9 u, 0.3 + 0.5 v, 0.5)."""
+    u, v = _uv(nt)
+    return _rgb(nt, _lin(nt, u, 0.9, 0.05), _lin(nt, v, 0.5, 0.3), 0.5)
+
+
+def _planes(scene, kind, colour_of):
+    """Two planes (2.4 x 4 m, x = -1.3 and 1.3), plane k's Diffuse Color
+    colour_of(nt, k) (a socket)."""
+    for k, x in enumerate((-1.3, 1.3)):
+        mat, nt, bsdf = ts._node_material(f"{kind}{k}")
+        nt.links.new(colour_of(nt, k), bsdf.inputs["Color"])
+        ob = ts._grid(f"Plane{k}", 1, 1, 2.4, 4.0)
+        ob.location = (x, 0.0, 0.0)
+        ob.data.materials.append(mat)
+    ts._floor_view(scene)
+
+
+def _hue_sat(nt, k):
+    node = nt.nodes.new("ShaderNodeHueSaturation")
+    hue, sat, val, fac = ((0.35, 1.8, 0.9, 1.0), (0.6, 0.5, 1.05, 0.7))[k]
+    node.inputs["Hue"].default_value = hue
+    node.inputs["Saturation"].default_value = sat
+    node.inputs["Value"].default_value = val
+    node.inputs["Fac"].default_value = fac
+    nt.links.new(_uv_colour(nt), node.inputs["Color"])
+    return node.outputs[0]
+
+
+def _math_chain(nt, k):
+    u, v = _uv(nt)
+    if k == 0:
+        r = _lin(nt, _math(nt, "ARCSINE", _lin(nt, u, 3.0, -1.5)), 0.28, 0.5)       # [-1.5, 1.5]
+        g = _lin(nt, _math(nt, "ARCCOSINE", _lin(nt, v, 3.0, -1.5)), 0.25, 0.1)
+        b = _lin(nt, _math(nt, "PINGPONG", _lin(nt, u, 3.0, 0.0), 0.7), 1.0, 0.1)
+        return _rgb(nt, r, g, b)
+    r = _lin(nt, _math(nt, "WRAP", _lin(nt, u, 4.0, 0.0), 1.0, 0.2), 0.8, 0.1)
+    g = _lin(nt, _math(nt, "SMOOTH_MIN", u, v, 0.3), 0.7, 0.2)
+    pw = _math(nt, "POWER", v, 2.2)
+    fm = _math(nt, "FLOORED_MODULO", _lin(nt, u, 2.0, -1.3), 0.45)
+    snap = _math(nt, "SNAP", v, 0.25)
+    b = _lin(nt, _math(nt, "ADD", _math(nt, "ADD", pw, fm), snap), 0.3, 0.1)
+    return _rgb(nt, r, g, b)
+
+
+def _vector_math(nt, k):
+    coords = nt.nodes.new("ShaderNodeTexCoord")
+
+    def vm(op, a, b=None):
+        node = nt.nodes.new("ShaderNodeVectorMath")
+        node.operation = op
+        nt.links.new(a, node.inputs[0])
+        if b is not None:
+            if isinstance(b, tuple):
+                node.inputs[1].default_value = b
+            else:
+                nt.links.new(b, node.inputs[1])
+        return node
+
+    uv = coords.outputs["UV"]
+    if k == 0:
+        cross = vm("CROSS_PRODUCT", uv, (0.3, 0.5, 0.8)).outputs["Vector"]
+        refl = vm("REFLECT", cross, (1.0, 1.0, 0.3)).outputs["Vector"]
+        out = vm("ABSOLUTE", refl).outputs["Vector"]
+        return vm("ADD", vm("MULTIPLY", out, (0.8, 0.8, 0.8)).outputs["Vector"], (0.05, 0.05, 0.05)).outputs["Vector"]
+    frac = vm("FRACTION", vm("MULTIPLY", uv, (3.0, 2.0, 1.0)).outputs["Vector"]).outputs["Vector"]
+    dot = vm("DOT_PRODUCT", uv, (0.6, 0.3, 0.0)).outputs["Value"]
+    proj = vm("PROJECT", frac, (1.0, 0.5, 0.2)).outputs["Vector"]
+    norm = vm("NORMALIZE", vm("ADD", proj, (0.2, 0.2, 0.2)).outputs["Vector"]).outputs["Vector"]
+    sep = nt.nodes.new("ShaderNodeSeparateXYZ")
+    nt.links.new(norm, sep.inputs[0])
+    return _rgb(nt, _lin(nt, sep.outputs["X"], 0.8, 0.1), _lin(nt, dot, 0.9, 0.1), _lin(nt, sep.outputs["Z"], 0.8, 0.1))
+
+
+def _curves(nt, k):
+    node = nt.nodes.new("ShaderNodeRGBCurve")
+    mapping = node.mapping
+    mapping.curves[3].points.new(0.4, 0.6)            # combined: brightens the mid-tones
+    mapping.curves[0].points.new(0.5, 0.3)            # red: darkens its mid-tones
+    mapping.update()
+    u, v = _uv(nt)
+    if k == 0:
+        colour = _rgb(nt, _lin(nt, u, 1.35, 0.05), _lin(nt, v, 0.8, 0.1), 0.4)    # red up to 1.4
+    else:
+        colour = _uv_colour(nt)
+        node.inputs["Fac"].default_value = 0.6
+    nt.links.new(colour, node.inputs["Color"])
+    # (scaled below 1: the engine clamps albedos to 1, Cycles does not: docs/ACCURACY.md)
+    return _mix_node(nt, "RGBA", "MULTIPLY", 1.0, node.outputs[0], (0.65, 0.65, 0.65, 1.0))
+
+
+def _color_ops(nt, k):
+    colour = _uv_colour(nt)
+    if k == 0:
+        node = nt.nodes.new("ShaderNodeBrightContrast")
+        node.inputs["Bright"].default_value = -0.1
+        node.inputs["Contrast"].default_value = 0.3
+        nt.links.new(colour, node.inputs["Color"])
+        return node.outputs[0]
+    gamma = nt.nodes.new("ShaderNodeGamma")
+    gamma.inputs["Gamma"].default_value = 2.2
+    nt.links.new(colour, gamma.inputs["Color"])
+    inv = nt.nodes.new("ShaderNodeInvert")
+    inv.inputs["Fac"].default_value = 0.7
+    nt.links.new(gamma.outputs[0], inv.inputs["Color"])
+    return inv.outputs[0]
+
+
+def _mix_node(nt, data_type, blend, fac, a, b):
+    node = nt.nodes.new("ShaderNodeMix")
+    node.data_type = data_type
+    if data_type == "RGBA":
+        node.blend_type = blend
+    ia, ib, out = {"RGBA": (6, 7, 2), "FLOAT": (2, 3, 0)}[data_type]
+    for i, x in ((0, fac), (ia, a), (ib, b)):
+        if isinstance(x, (int, float)):
+            node.inputs[i].default_value = float(x)
+        elif isinstance(x, tuple):
+            node.inputs[i].default_value = x
+        else:
+            nt.links.new(x, node.inputs[i])
+    return node.outputs[out]
+
+
+def _mix(nt, k):
+    u, v = _uv(nt)
+    colour = _uv_colour(nt)
+    if k == 0:
+        over = _mix_node(nt, "RGBA", "OVERLAY", u, colour, (0.7, 0.2, 0.6, 1.0))
+        return _mix_node(nt, "RGBA", "SCREEN", v, over, (0.2, 0.4, 0.1, 1.0))
+    div = _mix_node(nt, "RGBA", "DIVIDE", 0.5, colour, (1.2, 1.5, 0.9, 1.0))
+    lin = _mix_node(nt, "RGBA", "LINEAR_LIGHT", u, div, (0.45, 0.4, 0.5, 1.0))
+    f = _mix_node(nt, "FLOAT", None, v, 0.2, 0.9)
+    return _mix_node(nt, "RGBA", "MULTIPLY", f, lin, (0.9, 0.7, 0.8, 1.0))
+
+
+def _map_range(nt, k):
+    u, v = _uv(nt)
+    node = nt.nodes.new("ShaderNodeMapRange")
+    node.clamp = k == 0
+    nt.links.new(u, node.inputs["Value"])
+    node.inputs["From Min"].default_value = 0.2
+    node.inputs["From Max"].default_value = 0.7
+    node.inputs["To Min"].default_value = 0.1 if k == 0 else 0.3
+    node.inputs["To Max"].default_value = 0.9 if k == 0 else 0.6
+    clamp = nt.nodes.new("ShaderNodeClamp")
+    nt.links.new(v, clamp.inputs["Value"])
+    clamp.inputs["Min"].default_value = 0.25
+    clamp.inputs["Max"].default_value = 0.75
+    g = node.outputs[0] if k == 0 else _math(nt, "ABSOLUTE", node.outputs[0])
+    return _rgb(nt, g, clamp.outputs[0], 0.4)
+
+
+def _procedural(nt, k):
+    coords = nt.nodes.new("ShaderNodeTexCoord")
+    if k == 0:
+        checker = nt.nodes.new("ShaderNodeTexChecker")
+        checker.inputs["Scale"].default_value = 5.0
+        checker.inputs["Color1"].default_value = (0.9, 0.3, 0.1, 1.0)
+        checker.inputs["Color2"].default_value = (0.1, 0.5, 0.8, 1.0)
+        nt.links.new(coords.outputs["Generated"], checker.inputs["Vector"])
+        return checker.outputs["Color"]
+    mapping = nt.nodes.new("ShaderNodeMapping")
+    mapping.inputs["Scale"].default_value = (0.6, 0.4, 1.0)
+    mapping.inputs["Rotation"].default_value = (0.0, 0.0, math.radians(20))
+    nt.links.new(coords.outputs["Object"], mapping.inputs["Vector"])
+    fac = []
+    for kind in ("RADIAL", "DIAGONAL", "EASING"):
+        grad = nt.nodes.new("ShaderNodeTexGradient")
+        grad.gradient_type = kind
+        nt.links.new(mapping.outputs["Vector"], grad.inputs["Vector"])
+        fac.append(_lin(nt, grad.outputs["Fac"], 0.8, 0.1))
+    return _rgb(nt, *fac)
+
+
+def _coords(nt, k):
+    image = bpy.data.images.get("Checker") or ts.checker_image("Checker", False)
+    coords = nt.nodes.new("ShaderNodeTexCoord")
+    mapping = nt.nodes.new("ShaderNodeMapping")
+    tex = ts._image_node(nt, image, "Closest", ("CLIP", "EXTEND")[k])
+    if k == 0:
+        # Object coordinates (metres from the plane's origin) into [0, 1] over the middle 2 m x 2.4 m
+        mapping.inputs["Location"].default_value = (0.5, 0.5, 0.0)
+        mapping.inputs["Scale"].default_value = (0.5, 0.42, 1.0)
+        nt.links.new(coords.outputs["Object"], mapping.inputs["Vector"])
+    else:
+        # Generated coordinates (the plane's bounds -> [0, 1]) beyond [0, 1] for Extend
+        mapping.inputs["Location"].default_value = (-0.2, -0.1, 0.0)
+        mapping.inputs["Scale"].default_value = (1.5, 1.3, 1.0)
+        nt.links.new(coords.outputs["Generated"], mapping.inputs["Vector"])
+    nt.links.new(mapping.outputs["Vector"], tex.inputs["Vector"])
+    # (Clip's outside is black: lifted so that both renderers' pixels count)
+    return _mix_node(nt, "RGBA", "ADD", 1.0, tex.outputs["Color"], (0.1, 0.1, 0.1, 1.0))
+
+
+def _inner_group():
+    """A group: Colour out = Hue/Saturation(Colour in, Saturation = 0.5 + Amount)."""
+    group = bpy.data.node_groups.get("LC Inner")
+    if group is not None:
+        return group
+    group = bpy.data.node_groups.new("LC Inner", "ShaderNodeTree")
+    group.interface.new_socket("Colour", in_out="INPUT", socket_type="NodeSocketColor")
+    amount = group.interface.new_socket("Amount", in_out="INPUT", socket_type="NodeSocketFloat")
+    amount.default_value = 0.3
+    group.interface.new_socket("Colour", in_out="OUTPUT", socket_type="NodeSocketColor")
+    gin, gout = group.nodes.new("NodeGroupInput"), group.nodes.new("NodeGroupOutput")
+    hsv = group.nodes.new("ShaderNodeHueSaturation")
+    hsv.inputs["Hue"].default_value = 0.42
+    sat = group.nodes.new("ShaderNodeMath")
+    sat.operation = "ADD"
+    sat.inputs[1].default_value = 0.5
+    group.links.new(gin.outputs[1], sat.inputs[0])
+    group.links.new(sat.outputs[0], hsv.inputs["Saturation"])
+    group.links.new(gin.outputs[0], hsv.inputs["Color"])
+    group.links.new(hsv.outputs[0], gout.inputs[0])
+    return group
+
+
+def _outer_group():
+    """A group around the inner one: Colour out = Inner(Colour in * Scale, Amount 0.1)."""
+    group = bpy.data.node_groups.get("LC Outer")
+    if group is not None:
+        return group
+    group = bpy.data.node_groups.new("LC Outer", "ShaderNodeTree")
+    group.interface.new_socket("Colour", in_out="INPUT", socket_type="NodeSocketColor")
+    scale = group.interface.new_socket("Scale", in_out="INPUT", socket_type="NodeSocketFloat")
+    scale.default_value = 0.8
+    group.interface.new_socket("Colour", in_out="OUTPUT", socket_type="NodeSocketColor")
+    gin, gout = group.nodes.new("NodeGroupInput"), group.nodes.new("NodeGroupOutput")
+    mix = group.nodes.new("ShaderNodeMix")
+    mix.data_type = "RGBA"
+    mix.blend_type = "MULTIPLY"
+    mix.inputs[0].default_value = 1.0
+    comb = group.nodes.new("ShaderNodeCombineColor")
+    for i in range(3):
+        group.links.new(gin.outputs[1], comb.inputs[i])
+    group.links.new(gin.outputs[0], mix.inputs[6])
+    group.links.new(comb.outputs[0], mix.inputs[7])
+    inner = group.nodes.new("ShaderNodeGroup")
+    inner.node_tree = _inner_group()
+    inner.inputs[1].default_value = 0.1
+    group.links.new(mix.outputs[2], inner.inputs[0])
+    group.links.new(inner.outputs[0], gout.inputs[0])
+    return group
+
+
+def _group(nt, k):
+    colour = _uv_colour(nt)
+    u, v = _uv(nt)
+    if k == 0:
+        # the inner group twice: Amount from v (linked) and unlinked (its default 0.3 on the node)
+        a = nt.nodes.new("ShaderNodeGroup")
+        a.node_tree = _inner_group()
+        nt.links.new(colour, a.inputs[0])
+        nt.links.new(v, a.inputs[1])
+        b = nt.nodes.new("ShaderNodeGroup")
+        b.node_tree = _inner_group()
+        b.inputs[1].default_value = 1.2
+        nt.links.new(colour, b.inputs[0])
+        return _mix_node(nt, "RGBA", "MIX", u, a.outputs[0], b.outputs[0])
+    outer = nt.nodes.new("ShaderNodeGroup")
+    outer.node_tree = _outer_group()
+    nt.links.new(colour, outer.inputs[0])
+    return outer.outputs[0]
+
+
+CHAINS = {"hue_sat": _hue_sat, "math": _math_chain, "vector_math": _vector_math, "curves": _curves,
+          "color_ops": _color_ops, "mix": _mix, "map_range": _map_range, "procedural": _procedural,
+          "coords": _coords, "group": _group}
+
+
+def build_scene(kind: str):
+    if kind not in CHAINS:
+        raise ValueError(f"kind: expected one of {KINDS}, got {kind!r}")
+    scene = ts._scene()
+    _planes(scene, kind, CHAINS[kind])
+    bpy.context.view_layer.update()
+    return scene
+
+
+def cycles_settings(scene, samples: int, seed: int = 1, threads: int = 2):
+    return ts.cycles_settings(scene, samples, seed, threads)
