@@ -6,7 +6,7 @@ are the disk's (sphere_lights.inside_disk), bounded by M_ub / (4 d^2)
 (bounds.soft_inside_bound); before, every light faced away from it and
 the point was black.
 
-    .venv/bin/python tools/bench/bench_sphere_inside_bounds.py [--size 96x72]
+    .venv/bin/python tools/bench/bench_sphere_inside_bounds.py [--size 96x72] [--repeat 3]
 
 Prints, per floor point, the nodes of the sphere's lights only: how many
 hold the point in their box (bound inf: refined), are bounded by 0, by
@@ -14,7 +14,8 @@ a finite positive value, and the root's bound over the sphere's value
 there; then a render (error 2%, plain cuts and block cuts) against the
 exact reference: the pixels whose floor point lies within 1.1 r of the
 centre (the disk's pairs) and the others: their count, mean cut size,
-largest relative error.
+largest relative error; and each render's wall time (the least of
+--repeat renders, one process, threads as the renderer's default).
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ import argparse
 import dataclasses
 import os
 import sys
+import time
 
 import numpy as np
 
@@ -38,6 +40,7 @@ from lightcuts_core.visgrid import ForestLayout  # noqa: E402
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--size", default="96x72")
+    ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
     import test_sphere_lights as t
     from lightcuts_core import camera
@@ -89,7 +92,12 @@ def main():
     try:
         ref = renderer.render(RenderSettings(reference=True)).radiance @ LUMINANCE
         for name, kw in (("plain", dict(block_cuts=False, visibility_grid=False)), ("block cuts", {})):
-            res = renderer.render(RenderSettings(error=0.02, **kw))
+            wall = []
+            for _ in range(max(args.repeat, 1)):
+                t0 = time.perf_counter()
+                res = renderer.render(RenderSettings(error=0.02, **kw))
+                wall.append(time.perf_counter() - t0)
+            print(f"{name}: render {min(wall):.3f} s (least of {len(wall)}), mean cut {res.cut_size.mean():.1f}")
             y = res.radiance @ LUMINANCE
             err = np.abs(y - ref) / np.maximum(ref, 1e-12)
             lit = ref > 1e-3 * ref.max()
