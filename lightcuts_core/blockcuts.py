@@ -44,7 +44,7 @@ import threading
 
 import numpy as np
 
-from .bounds import (BOUND_INFLATE, BOX_MARGIN, _cone_frames, emitter_cos_ub_framed, fresnel_dielectric_ub,
+from .bounds import (BOUND_INFLATE, BOX_MARGIN, _cone_frames, soft_group_bound, emitter_cos_ub_framed, fresnel_dielectric_ub,
                      distribution_d_bound, fresnel_interval)
 from . import cuts as _cuts
 from .cuts import (CutRefinement, CutResult, CutStats, cut_threshold, error_bounds, floored, gather_mgv,
@@ -402,28 +402,24 @@ def _row_sum(a):
     return out
 
 
-def _soft_inside_groups(ub, rows, soft_rows) -> None:
-    """ub (R,3) = max(ub, the bound of the disk's pairs) for the (block,
-    node) pairs whose block's box of points comes within r_max of the box
-    of the node's Soft Falloff centres (soft_rows (R,14),
-    sphere_lights.node_soft_balls): a point inside a sphere has M*G <=
-    M_ub / (4 d^2), d >= the boxes' distance (bounds.soft_inside_bound),
-    M_ub the block's material bound over every direction."""
-    lo, hi, r = soft_rows[:, 0:3], soft_rows[:, 3:6], soft_rows[:, 6]
-    gap = np.maximum(np.maximum(lo - rows[:, _G_PMAX], rows[:, _G_PMIN] - hi), 0)   # box to box
-    d2 = np.einsum("ij,ij->i", gap, gap)
-    sel = np.flatnonzero(d2 < r * r)
-    if not sel.size:
+def _soft_inside_groups(ub, rows, soft_rows, node_cone, terms=None) -> None:
+    """ub (R,3) for the (block, node) pairs whose block's box of points
+    comes within the map radius of the box of the node's Soft Falloff
+    centres (soft_rows (R,15), sphere_lights.node_soft_balls; node_cone
+    (R,11) the nodes' bounds.NodeTable.cone rows): the max with the bound
+    of the disk's pairs, or that bound alone where every pair is the
+    disk's (bounds.soft_group_bound: the nodes' sectors of disk images, G
+    <= d / (4 t_min^3), the spot's cone), times the block's material bound
+    over the vectors to the disk points."""
+    part = soft_group_bound(rows[:, _G_PMIN], rows[:, _G_PMAX], soft_rows, node_cone[:, 6:9], node_cone[:, 9])
+    if part is None:
         return
-    f = sel.size
-    mat = group_upper_bound_mg("directional", np.take(rows, sel, axis=0), np.full((f, 3), -1, np.float32),
-                               np.full((f, 3), 1, np.float32))
-    d2 = np.take(d2, sel)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        g = np.where(d2 > 0, np.float32(0.25) / d2, np.float32(np.inf)) * BOUND_INFLATE   # 1 / (4 d^2)
-        b = mat * g[:, None]
+    sel, wi_lo, wi_hi, g, only = part
+    mat = group_upper_bound_mg("directional", np.take(rows, sel, axis=0), wi_lo, wi_hi, terms=terms)
+    with np.errstate(invalid="ignore", over="ignore"):
+        b = mat * (g.astype(np.float32) * BOUND_INFLATE)[:, None]
     b[mat == 0] = 0
-    ub[sel] = np.maximum(ub[sel], b)
+    ub[sel] = np.where(only[:, None], b, np.maximum(ub[sel], b))
 
 
 def group_upper_bound_mg(kind, rows, bbox_min, bbox_max, node_cone=None, min_d2=None, widen=0.0, terms=None):
@@ -585,7 +581,7 @@ def _group_errors(forest: LightForest, groups: _Groups, g, nodes, timer, visibil
                                       forest.bbox_max[nd], node_cone, min_d2,
                                       forest.directional_widen if kind == "directional" else 0.0, terms)
             if kind == "oriented" and forest.soft_ball is not None:
-                _soft_inside_groups(ub, grows, np.take(forest.soft_ball, nd, axis=0))
+                _soft_inside_groups(ub, grows, np.take(forest.soft_ball, nd, axis=0), node_cone, terms)
             with np.errstate(invalid="ignore"):
                 e = luminance(ub * forest.intensity[nd])
             err[sel] = np.where(np.isnan(e), np.inf, e)

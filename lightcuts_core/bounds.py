@@ -817,8 +817,9 @@ def upper_bound_mg(kind: str, points: ShadingPoints, point_idx, bbox_min, bbox_m
 SOFT_ONLY_REL = 1e-4     # relative to the map radius: taken off it for soft_disk_only (float32 distances)
 
 
-def soft_disk_only(x, soft_rows) -> np.ndarray:
-    """(F,) bool: every pair of points x (F,3) with the nodes of soft_rows
+def soft_disk_only(x, soft_rows, x_hi=None) -> np.ndarray:
+    """(F,) bool: every pair of points x (F,3) (or of every point of the
+    boxes [x, x_hi], x_hi (F,3): block cuts' groups) with the nodes of soft_rows
     (F,15) (sphere_lights.node_soft_balls rows) is a disk pair
     (sphere_lights.inside_disk): the node's lights belong to one Soft
     Falloff sphere (column 8 >= 0, and column 14: no other light) and x
@@ -830,7 +831,8 @@ def soft_disk_only(x, soft_rows) -> np.ndarray:
     nothing that is shaded: soft_inside_bound's alone holds."""
     sr = np.asarray(soft_rows)
     lo, hi = sr[:, 0:3], sr[:, 3:6]
-    far = np.maximum(np.abs(x - lo), np.abs(hi - x)).astype(np.float64)     # x to the box's farthest corner
+    x_hi = x if x_hi is None else x_hi
+    far = np.maximum(np.abs(x_hi - lo), np.abs(hi - x)).astype(np.float64)  # x to the box's farthest corner
     far2 = np.einsum("ij,ij->i", far, far)
     rk = (sr[:, 6].astype(np.float64) - (hi - lo).max(axis=1)) * (1 - SOFT_ONLY_REL)
     return (sr[:, 8] >= 0) & (sr[:, 14] > 0) & (rk > 0) & (far2 < rk * rk)
@@ -887,9 +889,11 @@ def soft_inside_bound(points: ShadingPoints, point_idx, soft_rows, cone_axis=Non
             if sec is not None:
                 k, m, rs, gk = sec
                 sel = one[k]
-                ball_lo[sel] = (m - rs[:, None]).astype(np.float32)
-                ball_hi[sel] = (m + rs[:, None]).astype(np.float32)
-                centre[sel], radius[sel] = m, rs
+                # (the sector's ball and the sphere's both hold the images: the boxes' intersection, the smaller ball)
+                ball_lo[sel] = np.maximum(ball_lo[sel], (m - rs[:, None]).astype(np.float32))
+                ball_hi[sel] = np.minimum(ball_hi[sel], (m + rs[:, None]).astype(np.float32))
+                small = rs < radius[sel]
+                centre[sel[small]], radius[sel[small]] = m[small], rs[small]
                 g[sel] = np.minimum(g[sel], gk)
     mat = np.empty((f, 3), np.float32)
     any_glossy = bool(points.glossy.any())
@@ -904,16 +908,83 @@ def soft_inside_bound(points: ShadingPoints, point_idx, soft_rows, cone_axis=Non
     return rows, out
 
 
+def soft_group_bound(p_lo, p_hi, soft_rows, cone_axis, cone_cos) -> tuple:
+    """soft_inside_bound for block cuts' groups (blockcuts._soft_inside_groups):
+    every point x of the boxes [p_lo, p_hi] (F,3) with the nodes of
+    soft_rows (F,15) (node_soft_balls rows; cone_axis (F,3), cone_cos (F,)
+    the nodes' cones of normals). The pairs (rows (G,)) whose box comes
+    within the map radius of the box of centres; per row the box [wi_lo,
+    wi_hi] (G,3) of the vectors y' - x from the points to the disk points
+    (for the block's material bound over them), g (G,) float64 >= the
+    geometric term d / (4 t^3) times the spot's cone over every point, and
+    only (G,) bool (soft_disk_only: every pair the disk's). As for one
+    point, with x the box's centre and its half-diagonal the spread: the
+    sector of a one-sphere node (_disk_sector) else the balls' box (t >= the
+    boxes' distance); the spot's cone from the ball of disk points widened
+    by the spread (_spot_cone_bound). Returns (rows, wi_lo, wi_hi, g, only)
+    or None."""
+    sr = np.asarray(soft_rows)
+    lo, hi, r = sr[:, 0:3], sr[:, 3:6], sr[:, 6]
+    gap = np.maximum(np.maximum(lo - p_hi, p_lo - hi), 0)              # box to box
+    d2 = np.einsum("ij,ij->i", gap, gap)
+    rows = np.flatnonzero(d2 < r * r)
+    if not rows.size:
+        return None
+    sr = np.take(sr, rows, axis=0)
+    plo = np.take(p_lo, rows, axis=0).astype(np.float64)
+    phi = np.take(p_hi, rows, axis=0).astype(np.float64)
+    xc = (plo + phi) * 0.5
+    spread = np.sqrt(np.einsum("ij,ij->i", phi - plo, phi - plo)) * 0.5 * (1 + 1e-6)
+    ball_lo = (sr[:, 0:3] - sr[:, 7:8]).astype(np.float64)
+    ball_hi = (sr[:, 3:6] + sr[:, 7:8]).astype(np.float64)
+    centre = (sr[:, 0:3].astype(np.float64) + sr[:, 3:6]) * 0.5
+    radius = sr[:, 7].astype(np.float64) + np.abs(sr[:, 3:6] - sr[:, 0:3]).max(axis=1)
+    d2 = np.take(d2, rows).astype(np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        g = np.where(d2 > 0, 0.25 / d2, np.inf)                          # 1 / (4 d^2)
+    one = np.flatnonzero(sr[:, 8] >= 0)
+    if one.size:
+        sec = _disk_sector(xc[one], sr[one], np.take(cone_axis, rows, axis=0)[one],
+                           np.take(cone_cos, rows)[one], spread[one])
+        if sec is not None:
+            k, m, rs, gk = sec
+            sel = one[k]
+            # (the sector's ball and the sphere's both hold the images: the boxes' intersection, the smaller ball)
+            ball_lo[sel] = np.maximum(ball_lo[sel], m - rs[:, None])
+            ball_hi[sel] = np.minimum(ball_hi[sel], m + rs[:, None])
+            small = rs < radius[sel]
+            centre[sel[small]], radius[sel[small]] = m[small], rs[small]
+            g[sel] = np.minimum(g[sel], gk)
+    with np.errstate(invalid="ignore", over="ignore"):
+        g *= _spot_cone_bound(xc, sr, centre, radius + spread)
+    # y' - x in [ball_lo - p_hi, ball_hi - p_lo] (float32 rounding outwards)
+    wi_lo = np.nextafter((ball_lo - phi).astype(np.float32), np.float32(-np.inf))
+    wi_hi = np.nextafter((ball_hi - plo).astype(np.float32), np.float32(np.inf))
+    only = soft_disk_only(np.take(p_lo, rows, axis=0), sr, np.take(p_hi, rows, axis=0))
+    return rows, wi_lo, wi_hi, g, only
+
+
 SECTOR_ANGLE = 1e-4       # radians added to the cone and azimuth half-angles (float32 normals and cones)
 SECTOR_REL = 1e-4         # relative to r: added to the sector's ball, taken off its inner radius
 
 
-def _disk_sector(x, sr, axis, cos_b):
+def _disk_sector(x, sr, axis, cos_b, spread=None):
     """soft_inside_bound's sector of disk images for one-sphere nodes: x
     (F,3), sr (F,15) node_soft_balls rows, the nodes' normal cones axis
-    (F,3), cos_b (F,). Returns (k (K,) the rows with x outside the centre
-    (d > 0), m (K,3) and R_s (K,) the ball holding the sector (float64),
-    G bound d / (4 t_min^3) (K,)) or None."""
+    (F,3), cos_b (F,); spread (F,) or None: the points lie within spread
+    of x (block cuts' groups: soft_group_bound). Returns (k (K,) the rows
+    with every point outside the centre (d > spread + 2 pad), m (K,3) and
+    R_s (K,) the ball holding the sector (float64), G bound d / (4
+    t_min^3) (K,)) or None.
+
+    The pole p' = (x' - c') / |x' - c'| of a point x' (within spread of x)
+    and of the centre eval_mg forms (c', within pad of c) lies within
+    gamma = asin((spread + 4 pad) / d) of p: with R the rotation taking p'
+    to p (angle <= gamma), R n_y lies within beta + gamma of the axis, its
+    image about p in the sector of that cone, and the true image is that
+    rotated back by R^-1 (the map commutes with rotations), which moves a
+    point at radius rho <= rho_2 by <= gamma rho_2: R_s grows by it (and by
+    sqrt(3) pad, c' - c)."""
     x = x.astype(np.float64)
     pad = np.abs(sr[:, 3:6] - sr[:, 0:3]).max(axis=1).astype(np.float64)
     c = (sr[:, 0:3].astype(np.float64) + sr[:, 3:6]) * 0.5
@@ -921,18 +992,20 @@ def _disk_sector(x, sr, axis, cos_b):
     r_lo = np.maximum(sr[:, 7].astype(np.float64) - 2 * pad, 0)
     v = x - c
     d = np.sqrt(np.einsum("ij,ij->i", v, v))
-    k = np.flatnonzero(d > 2 * pad)                       # (x at the centre: the default, inf)
+    sp = np.zeros(d.size) if spread is None else np.asarray(spread, np.float64)
+    k = np.flatnonzero(d > 2 * pad + sp)                  # (a point at the centre: the default, inf)
     if not k.size:
         return None
-    v, d, c, r_hi, r_lo = v[k], d[k], c[k], r_hi[k], r_lo[k]
+    v, d, c, r_hi, r_lo, sp = v[k], d[k], c[k], r_hi[k], r_lo[k], sp[k]
     p = v / d[:, None]
     ax = axis[k].astype(np.float64)
     ax /= np.maximum(np.linalg.norm(ax, axis=1), 1e-300)[:, None]
     cos_a = np.clip(np.einsum("ij,ij->i", ax, p), -1, 1)
     alpha = np.arccos(cos_a)
-    # (+ the pole's uncertainty: eval_mg's centre y - r n_y lies within pad of c)
-    beta = np.arccos(np.clip(np.asarray(cos_b, np.float64)[k], -1, 1)) + SECTOR_ANGLE \
-        + np.arcsin(np.minimum(4 * pad[k] / d, 1))
+    # (+ the pole's uncertainty gamma: eval_mg's centre y - r n_y lies within pad of c, the points within
+    # spread of x)
+    gamma = np.arcsin(np.minimum((4 * pad[k] + sp) / d, 1))
+    beta = np.arccos(np.clip(np.asarray(cos_b, np.float64)[k], -1, 1)) + SECTOR_ANGLE + gamma
     th1 = np.maximum(alpha - beta, 0)
     th2 = np.minimum(alpha + beta, np.pi)
     eps = SECTOR_REL * r_hi
@@ -953,10 +1026,11 @@ def _disk_sector(x, sr, axis, cos_b):
     cd = np.cos(np.minimum(dphi, np.pi / 2))
     rs2 = np.maximum(rho1 * rho1 + rc * rc - 2 * rho1 * rc * cd, rho2 * rho2 + rc * rc - 2 * rho2 * rc * cd)
     rs = np.where(narrow, np.sqrt(rs2), rho2) + eps
+    rs += gamma * rho2 + np.sqrt(3) * pad[k]             # (R^-1 and c' - c: the docstring)
     m = c + rc[:, None] * u0
     # cos_d / (4 t^2) = d / (4 (d^2 + rho^2)^1.5) <= at rho1, d within 2 pad of |x - c|: that
     # function of d peaks at rho1 / sqrt(2)
-    pk = 2 * pad[k]
+    pk = 2 * pad[k] + sp
     dd = np.clip(rho1 / np.sqrt(2), d - pk, d + pk)
     t2 = dd * dd + rho1 * rho1
     gk = dd / (4 * t2 * np.sqrt(t2))

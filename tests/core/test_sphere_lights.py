@@ -765,3 +765,79 @@ def test_lightcuts_near_a_soft_spot_sphere_within_bounds_and_exact_at_error_0():
             np.testing.assert_allclose(img, ref.radiance, rtol=2e-4, atol=1e-6 * ref.radiance.max(), err_msg=str(kw))
     finally:
         renderer.close()
+
+
+def _block_bounds(scene, centre, r, offsets, halves, glossy=False):
+    """Blocks of 4 floor points (the corners of squares of half-side
+    halves around centre + offsets) over scene's forest: (forest, every
+    (block, node, leaf below it, point of the block) as
+    (mg (Q,3) of the point and leaf, ub (Q,3) the block's group bound of
+    the node), the pairs' nodes (Q,), soft_disk_only per pair (Q,))."""
+    from lightcuts_core.blockcuts import _Groups, _soft_inside_groups, group_upper_bound_mg
+    from lightcuts_core.bounds import soft_disk_only
+    from lightcuts_core.lightforest import LightForest
+    forest = LightForest.build(scene, seed=0)
+    anc, leaf = _oriented_ancestors(forest)
+    xy = [(centre[0] + ox + sx * h, centre[1] + oy + sy * h) for ox, oy in offsets for h in halves
+          for sx, sy in ((-1, -1), (1, -1), (-1, 1), (1, 1))]
+    points = _floor_points(xy)
+    if glossy:
+        points.specular[len(xy) // 2:] = 0.3
+        points.exponent[len(xy) // 2:] = 40.0
+        points.__post_init__()
+    n_blocks = len(xy) // 4
+    groups = _Groups(points, None)
+    groups.add(np.arange(n_blocks) * 4, np.arange(n_blocks) * 4 + 4, np.ones(n_blocks, np.int32),
+               np.arange(n_blocks))
+    g = np.repeat(np.arange(n_blocks), anc.size)
+    nodes = np.tile(anc, n_blocks)
+    rows = groups.table[g]
+    node_cone = forest.bound_tables[0].cone[nodes]
+    ub = group_upper_bound_mg("oriented", rows, forest.bbox_min[nodes], forest.bbox_max[nodes], node_cone)
+    _soft_inside_groups(ub, rows, forest.soft_ball[nodes], node_cone)
+    only = soft_disk_only(rows[:, 0:3], forest.soft_ball[nodes], rows[:, 3:6])
+    q = np.arange(g.size)
+    pt = (g[:, None] * 4 + np.arange(4)[None, :]).ravel()
+    qq = np.repeat(q, 4)
+    mg, _, _ = eval_mg("oriented", points, pt, scene, forest.rep[leaf][np.tile(np.arange(anc.size), n_blocks)][qq])
+    return forest, mg, ub[qq], nodes[qq], only[qq]
+
+
+@pytest.mark.parametrize("which", ["sunk", "spot"])
+def test_block_bounds_hold_inside_and_near_soft_spheres(which):
+    """Block cuts' group bound (blockcuts._soft_inside_groups: the nodes'
+    sectors of disk images over the block's box, bounds.soft_group_bound)
+    bounds the shaded M*G of every point of the block with each light below
+    the node: blocks of 4 floor points (half-sides 2 and 8 cm) inside, across
+    and near the sunk sphere (DISK_MAP r) and the spot sphere (out to
+    DISK_MAP_SPOT r, its cone), glossy blocks too; and it is tighter than
+    the balls' box without the sector (most of the sphere's nodes)."""
+    from lightcuts_core import blockcuts
+    if which == "sunk":
+        scene, centre, r, ring = _floor_sphere_scene(), (0.8, 0.2), 0.35, (0.0, 0.2, 0.37)
+    else:
+        scene, centre, r, ring = _floor_spot_scene(), (0.3, 0.0), 0.3, (0.0, 0.45, 0.9, 1.0)
+    ang = np.linspace(0, 2 * math.pi, 4, endpoint=False) + 0.3
+    offsets = [(s * math.cos(a), s * math.sin(a)) for s in ring for a in ang]
+    forest, mg, ub, nodes, only = _block_bounds(scene, centre, r, offsets, (0.02, 0.08), glossy=True)
+    assert (mg[:, 0] > 0).sum() > 20000 and only.sum() > 20000
+    assert np.all(ub >= mg), (mg - ub).max()
+    # without the sector nor the disk-only rule (the bound before): looser at most lit pairs
+    orig = blockcuts.soft_group_bound
+
+    def ball_only(p_lo, p_hi, soft_rows, cone_axis, cone_cos):
+        sr = np.array(soft_rows)
+        sr[:, 8] = -1                               # (as several spheres: no sector, no disk-only)
+        return orig(p_lo, p_hi, sr, cone_axis, cone_cos)
+
+    blockcuts.soft_group_bound = ball_only
+    try:
+        _, _, before, _, _ = _block_bounds(scene, centre, r, offsets, (0.02, 0.08), glossy=True)
+    finally:
+        blockcuts.soft_group_bound = orig
+    lit = only & (mg[:, 0] > 0) & np.isfinite(before[:, 0])
+    ratio = ub[lit, 0] / before[lit, 0]
+    print(f"{which}: {int(only.sum())} disk-only pairs; group bound / before: median {np.median(ratio):.3g}, "
+          f"p90 {np.percentile(ratio, 90):.3g}")
+    assert np.all(ub[np.isfinite(before[:, 0])] <= before[np.isfinite(before[:, 0])] * (1 + 1e-5))
+    assert np.median(ratio) < 0.5
