@@ -918,10 +918,10 @@ def soft_group_bound(p_lo, p_hi, soft_rows, cone_axis, cone_cos) -> tuple:
     (for the block's material bound over them), g (G,) float64 >= the
     geometric term d / (4 t^3) times the spot's cone over every point, and
     only (G,) bool (soft_disk_only: every pair the disk's). As for one
-    point, with x the box's centre and its half-diagonal the spread: the
-    sector of a one-sphere node (_disk_sector) else the balls' box (t >= the
-    boxes' distance); the spot's cone from the ball of disk points widened
-    by the spread (_spot_cone_bound). Returns (rows, wi_lo, wi_hi, g, only)
+    point, with x the box's centre: the sector of a one-sphere node over
+    the box's poles (_disk_sector) else the balls' box (t >= the boxes'
+    distance); the spot's cone from the ball of disk points widened by the
+    box's half-diagonal (_spot_cone_bound). Returns (rows, wi_lo, wi_hi, g, only)
     or None."""
     sr = np.asarray(soft_rows)
     lo, hi, r = sr[:, 0:3], sr[:, 3:6], sr[:, 6]
@@ -945,7 +945,7 @@ def soft_group_bound(p_lo, p_hi, soft_rows, cone_axis, cone_cos) -> tuple:
     one = np.flatnonzero(sr[:, 8] >= 0)
     if one.size:
         sec = _disk_sector(xc[one], sr[one], np.take(cone_axis, rows, axis=0)[one],
-                           np.take(cone_cos, rows)[one], spread[one])
+                           np.take(cone_cos, rows)[one], (plo[one], phi[one]))
         if sec is not None:
             k, m, rs, gk = sec
             sel = one[k]
@@ -966,25 +966,31 @@ def soft_group_bound(p_lo, p_hi, soft_rows, cone_axis, cone_cos) -> tuple:
 
 SECTOR_ANGLE = 1e-4       # radians added to the cone and azimuth half-angles (float32 normals and cones)
 SECTOR_REL = 1e-4         # relative to r: added to the sector's ball, taken off its inner radius
+SECTOR_POLE_COS = 1e-3    # a box's poles within gamma < acos of it of p (the cone convex; block cuts' groups)
 
 
-def _disk_sector(x, sr, axis, cos_b, spread=None):
+def _disk_sector(x, sr, axis, cos_b, box=None):
     """soft_inside_bound's sector of disk images for one-sphere nodes: x
     (F,3), sr (F,15) node_soft_balls rows, the nodes' normal cones axis
-    (F,3), cos_b (F,); spread (F,) or None: the points lie within spread
-    of x (block cuts' groups: soft_group_bound). Returns (k (K,) the rows
-    with every point outside the centre (d > spread + 2 pad), m (K,3) and
-    R_s (K,) the ball holding the sector (float64), G bound d / (4
-    t_min^3) (K,)) or None.
+    (F,3), cos_b (F,); box (p_lo, p_hi) (F,3) each or None: the points
+    lie in that box, x its centre (block cuts' groups: soft_group_bound).
+    Returns (k (K,) the rows with every point's pole known within gamma <
+    pi / 2, m (K,3) and R_s (K,) the ball holding the sector (float64), G
+    bound d / (4 t_min^3) (K,)) or None.
 
-    The pole p' = (x' - c') / |x' - c'| of a point x' (within spread of x)
-    and of the centre eval_mg forms (c', within pad of c) lies within
-    gamma = asin((spread + 4 pad) / d) of p: with R the rotation taking p'
-    to p (angle <= gamma), R n_y lies within beta + gamma of the axis, its
-    image about p in the sector of that cone, and the true image is that
-    rotated back by R^-1 (the map commutes with rotations), which moves a
-    point at radius rho <= rho_2 by <= gamma rho_2: R_s grows by it (and by
-    sqrt(3) pad, c' - c)."""
+    The pole p' = (x' - c') / |x' - c'| of a point x' and of the centre
+    eval_mg forms (c', in the box of centres, within pad of its centre c)
+    lies within gamma of p = (x - c) / d: one point, gamma = asin(4 pad /
+    d) (d > 4 pad); a box of points, x' - c' lies in the box V = [p_lo -
+    hi, p_hi - lo] and gamma is the largest angle of V's 8 corners from p
+    (below pi / 2 the cone {v: angle(v, p) <= gamma} is convex, so it holds
+    V). With R the rotation taking p' to p (angle <= gamma), R n_y lies
+    within beta + gamma of the axis, its image about p in the sector of
+    that cone, and the true image is that rotated back by R^-1 (the map
+    commutes with rotations), which moves a point at radius rho <= rho_2
+    by <= gamma rho_2: R_s grows by it (and by sqrt(3) pad, c' - c). The
+    distance d' = |x' - c'| lies in [d - 2 pad, d + 2 pad] (one point) or
+    [V's distance to 0, its farthest corner's] (a box)."""
     x = x.astype(np.float64)
     pad = np.abs(sr[:, 3:6] - sr[:, 0:3]).max(axis=1).astype(np.float64)
     c = (sr[:, 0:3].astype(np.float64) + sr[:, 3:6]) * 0.5
@@ -992,19 +998,37 @@ def _disk_sector(x, sr, axis, cos_b, spread=None):
     r_lo = np.maximum(sr[:, 7].astype(np.float64) - 2 * pad, 0)
     v = x - c
     d = np.sqrt(np.einsum("ij,ij->i", v, v))
-    sp = np.zeros(d.size) if spread is None else np.asarray(spread, np.float64)
-    k = np.flatnonzero(d > 2 * pad + sp)                  # (a point at the centre: the default, inf)
-    if not k.size:
-        return None
-    v, d, c, r_hi, r_lo, sp = v[k], d[k], c[k], r_hi[k], r_lo[k], sp[k]
+    if box is None:
+        k = np.flatnonzero(d > 4 * pad)                   # (x at the centre: the default, inf)
+        if not k.size:
+            return None
+        d = d[k]
+        gamma = np.arcsin(4 * pad[k] / d)
+        d_lo, d_hi = d - 2 * pad[k], d + 2 * pad[k]
+    else:
+        # V = [p_lo - hi, p_hi - lo]: its 8 corners (F,8,3), their cosines from p = v / d
+        v_lo = box[0].astype(np.float64) - sr[:, 3:6]
+        v_hi = box[1].astype(np.float64) - sr[:, 0:3]
+        bits = (np.arange(8)[:, None] >> np.arange(3)[None, :]) & 1               # (8,3)
+        corner = np.where(bits[None, :, :] == 1, v_hi[:, None, :], v_lo[:, None, :])
+        norm = np.sqrt(np.einsum("ijk,ijk->ij", corner, corner))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            cos_c = np.einsum("ijk,ik->ij", corner, v) / (norm * d[:, None])
+        cmin = np.where(np.isfinite(cos_c), cos_c, -1).min(axis=1)
+        k = np.flatnonzero((d > 0) & (cmin > SECTOR_POLE_COS))
+        if not k.size:
+            return None
+        d = d[k]
+        gamma = np.arccos(np.minimum(cmin[k], 1))
+        gap = np.maximum(np.maximum(v_lo[k], -v_hi[k]), 0)                        # V to the origin
+        d_lo, d_hi = np.sqrt(np.einsum("ij,ij->i", gap, gap)), norm[k].max(axis=1)
+    v, c, r_hi, r_lo = v[k], c[k], r_hi[k], r_lo[k]
     p = v / d[:, None]
     ax = axis[k].astype(np.float64)
     ax /= np.maximum(np.linalg.norm(ax, axis=1), 1e-300)[:, None]
     cos_a = np.clip(np.einsum("ij,ij->i", ax, p), -1, 1)
     alpha = np.arccos(cos_a)
-    # (+ the pole's uncertainty gamma: eval_mg's centre y - r n_y lies within pad of c, the points within
-    # spread of x)
-    gamma = np.arcsin(np.minimum((4 * pad[k] + sp) / d, 1))
+    # (+ the pole's uncertainty gamma: the docstring)
     beta = np.arccos(np.clip(np.asarray(cos_b, np.float64)[k], -1, 1)) + SECTOR_ANGLE + gamma
     th1 = np.maximum(alpha - beta, 0)
     th2 = np.minimum(alpha + beta, np.pi)
@@ -1028,10 +1052,9 @@ def _disk_sector(x, sr, axis, cos_b, spread=None):
     rs = np.where(narrow, np.sqrt(rs2), rho2) + eps
     rs += gamma * rho2 + np.sqrt(3) * pad[k]             # (R^-1 and c' - c: the docstring)
     m = c + rc[:, None] * u0
-    # cos_d / (4 t^2) = d / (4 (d^2 + rho^2)^1.5) <= at rho1, d within 2 pad of |x - c|: that
+    # cos_d / (4 t^2) = d / (4 (d^2 + rho^2)^1.5) <= at rho1, d' in [d_lo, d_hi]: that
     # function of d peaks at rho1 / sqrt(2)
-    pk = 2 * pad[k] + sp
-    dd = np.clip(rho1 / np.sqrt(2), d - pk, d + pk)
+    dd = np.clip(rho1 / np.sqrt(2), d_lo, d_hi)
     t2 = dd * dd + rho1 * rho1
     gk = dd / (4 * t2 * np.sqrt(t2))
     return k, m, rs, gk

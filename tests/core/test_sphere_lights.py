@@ -808,8 +808,9 @@ def test_block_bounds_hold_inside_and_near_soft_spheres(which):
     """Block cuts' group bound (blockcuts._soft_inside_groups: the nodes'
     sectors of disk images over the block's box, bounds.soft_group_bound)
     bounds the shaded M*G of every point of the block with each light below
-    the node: blocks of 4 floor points (half-sides 2 and 8 cm) inside, across
-    and near the sunk sphere (DISK_MAP r) and the spot sphere (out to
+    the node: blocks of 4 floor points (half-sides 2, 8 and 25 cm: the
+    poles of the widest span up to 82 deg from their centre's) inside,
+    across and near the sunk sphere (DISK_MAP r) and the spot sphere (out to
     DISK_MAP_SPOT r, its cone), glossy blocks too; and it is tighter than
     the balls' box without the sector (most of the sphere's nodes)."""
     from lightcuts_core import blockcuts
@@ -819,7 +820,7 @@ def test_block_bounds_hold_inside_and_near_soft_spheres(which):
         scene, centre, r, ring = _floor_spot_scene(), (0.3, 0.0), 0.3, (0.0, 0.45, 0.9, 1.0)
     ang = np.linspace(0, 2 * math.pi, 4, endpoint=False) + 0.3
     offsets = [(s * math.cos(a), s * math.sin(a)) for s in ring for a in ang]
-    forest, mg, ub, nodes, only = _block_bounds(scene, centre, r, offsets, (0.02, 0.08), glossy=True)
+    forest, mg, ub, nodes, only = _block_bounds(scene, centre, r, offsets, (0.02, 0.08, 0.25), glossy=True)
     assert (mg[:, 0] > 0).sum() > 20000 and only.sum() > 20000
     assert np.all(ub >= mg), (mg - ub).max()
     # without the sector nor the disk-only rule (the bound before): looser at most lit pairs
@@ -832,7 +833,7 @@ def test_block_bounds_hold_inside_and_near_soft_spheres(which):
 
     blockcuts.soft_group_bound = ball_only
     try:
-        _, _, before, _, _ = _block_bounds(scene, centre, r, offsets, (0.02, 0.08), glossy=True)
+        _, _, before, _, _ = _block_bounds(scene, centre, r, offsets, (0.02, 0.08, 0.25), glossy=True)
     finally:
         blockcuts.soft_group_bound = orig
     lit = only & (mg[:, 0] > 0) & np.isfinite(before[:, 0])
