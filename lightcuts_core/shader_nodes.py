@@ -822,7 +822,7 @@ def _hue_sat(ctx, args, p):
     c = _v(args[4], n).astype(np.float64)
     h, s, v = _rgb_to_hsv(c)
     h = _fract_d(h + hue + 0.5)
-    s = np.clip(s * sat, 0, None)
+    s = np.clip(s * sat, 0, 1)            # Cycles svm_node_hsv: saturatef(s * sat)
     v = v * val
     out = _hsv_to_rgb(h, s, v)
     out = c + (out - c) * fac[:, None]
