@@ -847,7 +847,9 @@ def _table(ctx, args, p):
     (ramp.h: f clamped to [0, 1], linear between entries unless
     interpolate is False). params: table (K,4 or K,3) values; mode 'ramp'
     (args: fac; outputs colour, alpha in registers out, out+1 via
-    'ramp_alpha') or 'curves' (args: fac, colour; per channel)."""
+    'ramp_alpha') or 'curves' (args: fac, colour; per channel; range
+    [min_x, max_x] the table spans, extrapolate past its ends: Cycles'
+    RGB Curves)."""
     table = np.asarray(p["table"], np.float32)
     k = table.shape[0]
     interp = p.get("interpolate", True)
@@ -869,8 +871,15 @@ def _table(ctx, args, p):
     fac = _f(args[0], ctx.n)[:, None]
     c = _v(args[1], ctx.n)
     lo, hi = p.get("range", (0.0, 1.0))
-    x = (c - lo) / max(hi - lo, 1e-9)
+    x = (c - lo) / max(hi - lo, 1e-9)                      # Cycles svm_node_curves: relpos
     curved = np.stack([look(x[:, ch], ch) for ch in range(3)], axis=1)
+    if p.get("extrapolate", False):
+        # Cycles rgb_ramp_lookup(..., extrapolate): past an end t0 the end
+        # segment goes on, t0 + (t0 - t_next) |x - end| (K - 1)
+        first, last = table[0, :3], table[-1, :3]
+        below = first + (first - table[1, :3]) * (-x) * (k - 1)
+        above = last + (last - table[-2, :3]) * (x - 1) * (k - 1)
+        curved = np.where(x < 0, below, np.where(x > 1, above, curved))
     return (c + (curved - c) * fac).astype(np.float32),
 
 

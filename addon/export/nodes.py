@@ -601,14 +601,20 @@ class ProgramBuilder:
         mapping = node.mapping
         mapping.initialize()
         curves = mapping.curves
-        xs = np.linspace(0.0, 1.0, LUT_SIZE)
-        # Cycles bakes C (combined) into each channel: out_c = curve_c(curve_C(x))
+        # Cycles (blender/util.h curvemapping_color_to_array, curvemapping_minmax):
+        # the table spans [min_x, max_x], the first and last points' x over the
+        # R, G, B and C curves, in RAMP_TABLE_SIZE + 1 entries, and bakes C into
+        # each channel: out_c = curve_c(curve_C(x)); past either end it
+        # extrapolates the end segments when the mapping's Extend is
+        # Extrapolated (Blender's default), else holds the end values
+        lo = min(float(c.points[0].location[0]) for c in curves[:4])
+        hi = max(float(c.points[-1].location[0]) for c in curves[:4])
+        xs = lo + (hi - lo) * np.arange(LUT_SIZE + 1) / LUT_SIZE
         table = [[mapping.evaluate(curves[c], mapping.evaluate(curves[3], float(x))) for c in range(3)]
                  for x in xs]
-        if mapping.clip_min_x != 0 or mapping.clip_max_x != 1:
-            pass
         return self.emit("table", [self.input(node, "Fac", 'float'), self.input(node, "Color", 'vector')],
-                         {"table": table, "mode": "curves", "interpolate": True})
+                         {"table": table, "mode": "curves", "interpolate": True, "range": [lo, hi],
+                          "extrapolate": mapping.extend == 'EXTRAPOLATED'})
 
     def _n_ShaderNodeSeparateXYZ(self, node, sock, name, feeds):
         reg = self.emit("separate", [self.input(node, 0, 'vector')])
