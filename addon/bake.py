@@ -79,6 +79,11 @@ def _subgraph_digest(node, out_name, h, seen):
         h.update(f"{prop.identifier}={value!r};".encode()
                  if not hasattr(value, "__len__") or isinstance(value, str)
                  else f"{prop.identifier}={tuple(value)!r};".encode())
+    tree = getattr(node, "node_tree", None) if node.bl_idname == 'ShaderNodeGroup' else None
+    if tree is not None:
+        # a node group (baked as a whole, export/nodes.py): the nodes feeding its Group Outputs
+        for gout in (n for n in tree.nodes if n.bl_idname == 'NodeGroupOutput'):
+            _subgraph_digest(gout, "", h, seen)
     for sock in node.inputs:
         if sock.is_linked and sock.links[0].is_valid and not sock.links[0].is_muted:
             link = sock.links[0]

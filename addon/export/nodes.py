@@ -17,7 +17,12 @@ nodes (vectorised in the core, Cycles' semantics):
   colour with the common blend modes), Color Ramp, RGB Curves,
   Separate/Combine XYZ and Color (RGB mode), Invert, Hue/Saturation/Value,
   Bright/Contrast, Gamma, Clamp, Map Range (linear), Normal Map (tangent
-  space), Bump, Reroute.
+  space), Bump, Reroute;
+- node groups, flattened as Cycles does (``_source``: into a Group node's
+  tree at its Group Output, out at its Group Input; values converted at
+  the group's sockets; nodes memoised per group instance). A group with a
+  node inside that is not evaluated natively is, as a whole, such a node
+  (named, and baked by addon/bake.py: its nodes live in another tree).
 
 Anything else is named in a warning (material, node, the socket it
 feeds) and replaced by the socket's own value (a shader node by a grey
@@ -31,6 +36,8 @@ UV map), "color:NAME" ("color:" = the active render colour attribute),
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 from lightcuts_core import shader_nodes
@@ -150,31 +157,79 @@ class TextureTable:
         return result
 
 
-def _linked(socket):
-    """(from_node, from_socket) feeding ``socket``, skipping reroutes and
-    muted nodes (their pass-through); None when unlinked."""
-    seen = 0
-    while socket is not None and socket.is_linked and seen < 256:
-        seen += 1
+def _group_output(tree):
+    """A node group's active Group Output node (None if it has none)."""
+    outs = [n for n in tree.nodes if n.bl_idname == 'NodeGroupOutput']
+    return next((n for n in outs if n.is_active_output), outs[0] if outs else None)
+
+
+@dataclass
+class Source:
+    """What feeds an input socket (``_source``): ``node`` and its output
+    ``out`` inside the node groups ``path`` (the Group nodes entered,
+    outermost first), or node None and ``default`` the socket whose default
+    value it takes; ``entry`` the (Group node, output) through which the walk
+    first entered a group (else None); ``crossed`` the types of the group
+    sockets passed, the consumer's side first (each converts the value, as
+    Cycles' proxy nodes)."""
+    node: object
+    out: object
+    path: tuple
+    default: object
+    entry: tuple | None = None
+    crossed: tuple = ()
+
+
+def _source(socket, path=()) -> Source:
+    """What feeds input ``socket`` of a node inside the node groups ``path``,
+    as Cycles flattens groups: passing reroutes, muted nodes and node groups
+    (a Group node's output continues at its tree's Group Output, a Group
+    Input at the Group node's own input). Nothing feeding it: its default
+    is the socket itself, or the input of the Group node (or Group Output)
+    where the walk stopped."""
+    default, entry, crossed = socket, None, []
+    for _ in range(256):
+        if socket is None or not socket.is_linked:
+            break
         link = socket.links[0]
         if not link.is_valid or link.is_muted:
-            return None
+            break
         node, out = link.from_node, link.from_socket
         if node.bl_idname == 'NodeReroute':
             socket = node.inputs[0]
             continue
         if node.mute:
             # a muted node passes its first input of the same type through
-            match = next((i for i in node.inputs if i.type == out.type), None)
-            if match is None:
-                return None
-            socket = match
+            socket = next((i for i in node.inputs if i.type == out.type), None)
             continue
-        return node, out
-    return None
+        if node.bl_idname == 'ShaderNodeGroup':
+            gout = _group_output(node.node_tree) if node.node_tree is not None else None
+            inner = next((i for i in gout.inputs if i.identifier == out.identifier), None) if gout else None
+            if inner is None:
+                break
+            entry = entry or (node, out)
+            crossed.append(out.type)
+            path, socket, default = path + (node,), inner, inner
+            continue
+        if node.bl_idname == 'NodeGroupInput' and path:
+            outer = next((i for i in path[-1].inputs if i.identifier == out.identifier), None)
+            if outer is None:
+                break
+            crossed.append(out.type)
+            path, socket, default = path[:-1], outer, outer
+            continue
+        return Source(node, out, path, default, entry, tuple(crossed))
+    return Source(None, None, path, default, entry, tuple(crossed))
 
 
 _VALUE_TYPES = {'VALUE', 'INT', 'BOOLEAN'}
+
+
+@dataclass
+class _Typed:
+    """A stand-in for a socket of type ``type`` (a value converted at a
+    group socket, ProgramBuilder._converted)."""
+    type: str
 # Glossy / Metallic BSDF distribution -> the lobe with its multiscatter
 # weight (True) or single-scattering (False). Cycles 5.0.1 renders Beckmann
 # and Ashikhmin-Shirley as their own single-scattering lobes (kernel/svm/
@@ -202,6 +257,8 @@ class ProgramBuilder:
         self.attributes: set = set()
         self.texture_ids: set = set()
         self.memo: dict = {}
+        self.path: tuple = ()          # the Group nodes the node being built is inside
+        self.group_unsupported = 0     # unsupported value nodes met inside node groups
         self.varying: set = set()     # registers that differ per point
         self.deps: dict = {}          # register -> set of op indices it depends on
 
@@ -235,10 +292,11 @@ class ProgramBuilder:
         sock = node.inputs[key] if isinstance(key, int) else node.inputs.get(key)
         if sock is None:
             return None
-        src = _linked(sock)
+        src = self.follow(sock, f"'{sock.name}' of {node.name}")
         if src is None:
             if want == 'shader':
                 return None
+            sock = _source(sock, self.path).default      # (a Group node's input, when one feeds it)
             value = getattr(sock, "default_value", 0.0)
             try:
                 vals = [float(x) for x in value][:3]
@@ -247,8 +305,7 @@ class ProgramBuilder:
             if want == 'float' and len(vals) > 1:
                 vals = [float(np.dot(vals, shader_nodes.LUMINANCE))] if sock.type == 'RGBA' else [float(np.mean(vals))]
             return vals
-        from_node, from_sock = src
-        reg = self.output(from_node, from_sock, feeds=f"'{sock.name}' of {node.name}")
+        reg, from_sock = src
         if reg is None:
             return self.input_default(sock, want)
         if want == 'shader':
@@ -274,21 +331,77 @@ class ProgramBuilder:
         """A texture's Vector input, or its default coordinates when unlinked
         (image textures: the active UV map; procedural: Generated)."""
         sock = node.inputs.get(key)
-        if sock is not None and _linked(sock) is not None:
+        if self.linked(sock) or (sock is not None and
+                                 _source(sock, self.path).default.as_pointer() != sock.as_pointer()):
+            # (linked, or fed by a Group node's unlinked input: its value)
             return self.input(node, key, 'vector')
         return self.attribute(default_attr)
 
+    def linked(self, sock) -> bool:
+        """Whether a node's output feeds ``sock`` (through groups too)."""
+        return sock is not None and _source(sock, self.path).node is not None
+
+    def follow(self, sock, feeds=""):
+        """(register or None, the output socket feeding ``sock``) of the node
+        that feeds input ``sock`` of a node at self.path, or None when
+        nothing does. A node group entered from the material's own tree
+        whose nodes are not all evaluated natively is, as a whole, a node
+        not evaluated natively (named; baked by addon/bake.py)."""
+        src = _source(sock, self.path)
+        if src.node is None:
+            return None
+        if src.entry is None or self.path:
+            return self._converted(self.output(src.node, src.out, feeds, src.path), src)
+        key = ((), src.entry[0].as_pointer(), src.entry[1].identifier)
+        if key in self.memo:
+            return self.memo[key], src.entry[1]
+        before, problems = self.group_unsupported, len(self.problems)
+        reg, out = self._converted(self.output(src.node, src.out, feeds, src.path), src)
+        if self.group_unsupported > before and src.entry[1].type != 'SHADER':
+            del self.problems[problems:]
+            reg = self._unsupported(src.entry[0], feeds, "(a node group with nodes not evaluated natively)",
+                                    sock=src.entry[1])
+            out = src.entry[1]
+        self.memo[key] = reg
+        return reg, out
+
+    def _converted(self, reg, src):
+        """(register, a socket of the type it arrives as): the value of
+        src.out converted at each group socket it passed (colour or vector
+        -> float: to_float; float -> colour / vector: repeated by the
+        consumers; colour <-> vector: the same three values)."""
+        kind, sock = src.out.type, src.out
+        for t in reversed(src.crossed):
+            if reg is not None and t in _VALUE_TYPES and kind not in _VALUE_TYPES and kind != 'SHADER':
+                reg = self.emit("to_float", [reg], {"mode": "color" if kind == 'RGBA' else "vector"})
+            kind = t
+        if kind != src.out.type:
+            sock = _Typed(kind)
+        return reg, sock
+
     # -- outputs -----------------------------------------------------------------
-    def output(self, node, sock, feeds=""):
-        key = (node.as_pointer(), sock.identifier)
+    def output(self, node, sock, feeds="", path=None):
+        path = self.path if path is None else path
+        key = (tuple(g.as_pointer() for g in path), node.as_pointer(), sock.identifier)
         if key in self.memo:
             return self.memo[key]
         self.memo[key] = None  # cycles in the graph resolve to the default
-        reg = self._build(node, sock, feeds)
+        outer, self.path = self.path, path
+        try:
+            reg = self._build(node, sock, feeds)
+        finally:
+            self.path = outer
         self.memo[key] = reg
         return reg
 
     def _unsupported(self, node, feeds, what="", sock=None):
+        if self.path:
+            # (inside a node group: named here; its group is baked as a whole, self.follow)
+            if sock is not None:
+                self.group_unsupported += 1
+            groups = " > ".join(g.name for g in self.path)
+            what = f"{what} (in node group {groups})".strip()
+            sock = None
         if sock is not None and self.material is not None:
             image = None if self.ignore_baked else _baked_image(self.material, node, sock)
             if image is not None:
@@ -341,7 +454,7 @@ class ProgramBuilder:
 
     def _normal_in(self, node):
         s = node.inputs.get("Normal")
-        if s is None or _linked(s) is None:
+        if not self.linked(s):
             return None
         return self.input(node, "Normal", 'vector')
 
@@ -505,14 +618,14 @@ class ProgramBuilder:
     def _coordinate_source(self, sock):
         """The attribute name a texture's coordinates derive from (for the mip
         level's scale), following Mapping / reroutes; 'uv:' when unlinked."""
-        cur = sock
+        cur, path = sock, self.path
         for _ in range(16):
             if cur is None:
                 return None
-            src = _linked(cur)
-            if src is None:
+            src = _source(cur, path)
+            node, out, path = src.node, src.out, src.path
+            if node is None:
                 return "uv:"
-            node, out = src
             if node.bl_idname == 'ShaderNodeUVMap':
                 return "uv:" + node.uv_map
             if node.bl_idname == 'ShaderNodeTexCoord':
@@ -683,7 +796,7 @@ class ProgramBuilder:
         filter_width = float(fw.default_value) if fw is not None and not fw.is_linked else 1.0
         if height_sock is not None and not isinstance(h, int):
             # constant height: no bump, the normal passes through
-            return self.input(node, "Normal", 'vector') if _linked(node.inputs["Normal"]) else \
+            return self.input(node, "Normal", 'vector') if self.linked(node.inputs["Normal"]) else \
                 self.emit("geometry", [], {"which": "normal"}, varying=True)
         return self.emit("bump", [self.input(node, "Strength", 'float'), self.input(node, "Distance", 'float'),
                                   self._normal_in(node), h],
@@ -708,10 +821,9 @@ def bake_sources(material) -> list:
     builder.ignore_baked = True
     ntree = material.node_tree
     output = ntree.get_output_node('CYCLES') or ntree.get_output_node('ALL')
-    src = _linked(output.inputs.get("Surface")) if output is not None else None
-    if src is None:
+    if output is None or output.inputs.get("Surface") is None:
         return []
-    builder.output(src[0], src[1])
+    builder.follow(output.inputs["Surface"])
     return [(n, s) for n, s in builder.bake_sources if s.type != 'SHADER']
 
 
@@ -723,11 +835,10 @@ def build_program(material, textures: TextureTable):
     output = ntree.get_output_node('CYCLES') or ntree.get_output_node('ALL')
     if output is None:
         return None, []
-    src = _linked(output.inputs.get("Surface"))
-    if src is None:
+    if output.inputs.get("Surface") is None or _source(output.inputs["Surface"]).node is None:
         return None, []
     builder = ProgramBuilder(textures, material)
-    surface = builder.output(src[0], src[1])
+    surface = builder.follow(output.inputs["Surface"])[0]
     if surface is None:
         surface = builder.emit("bsdf_diffuse", [[0.8, 0.8, 0.8], None])
     # (a linked Displacement / Volume is named by unsupported.py)

@@ -145,3 +145,79 @@ def test_twenty_image_textures_export_fast_and_read_once(empty_scene):
     assert elapsed <= 2.0
     assert len(result.scene.textures) == 21
     assert result.stats["texture_reads"] == 21
+
+
+def _group(name, inputs, outputs):
+    """A shader node group with interface sockets inputs / outputs
+    [(name, socket type)]: (tree, Group Input node, Group Output node)."""
+    tree = bpy.data.node_groups.new(name, 'ShaderNodeTree')
+    for key, kind in inputs:
+        tree.interface.new_socket(key, in_out='INPUT', socket_type=kind)
+    for key, kind in outputs:
+        tree.interface.new_socket(key, in_out='OUTPUT', socket_type=kind)
+    return tree, tree.nodes.new('NodeGroupInput'), tree.nodes.new('NodeGroupOutput')
+
+
+def test_shader_node_group_is_evaluated_natively(addon):
+    """A group whose output is a shader (a Diffuse BSDF of the group's
+    Colour input): the material is the Diffuse BSDF of the Group node's
+    own Colour value; nothing named (before: grey, 'not supported')."""
+    tree, gin, gout = _group("Wrapped", [("Colour", 'NodeSocketColor')], [("BSDF", 'NodeSocketShader')])
+    diffuse = tree.nodes.new('ShaderNodeBsdfDiffuse')
+    tree.links.new(gin.outputs[0], diffuse.inputs["Color"])
+    tree.links.new(diffuse.outputs[0], gout.inputs[0])
+    mat, nt, bsdf = _material("UsesWrapped")
+    nt.nodes.remove(bsdf)
+    group = nt.nodes.new('ShaderNodeGroup')
+    group.node_tree = tree
+    group.inputs[0].default_value = (0.1, 0.5, 0.2, 1.0)
+    out = next(n for n in nt.nodes if n.bl_idname == 'ShaderNodeOutputMaterial')
+    nt.links.new(group.outputs[0], out.inputs["Surface"])
+    info, warnings = _convert(mat)
+    assert warnings == []
+    np.testing.assert_allclose(info.diffuse, [0.1, 0.5, 0.2], atol=1e-6)
+
+
+def test_node_group_converts_at_its_sockets(addon):
+    """A colour leaving a group through a Float output socket is its
+    luminance (Blender's colour -> float), repeated where a colour is
+    wanted: Cycles' proxy nodes convert at group sockets."""
+    tree, gin, gout = _group("ToFloat", [], [("Value", 'NodeSocketFloat')])
+    rgb = tree.nodes.new('ShaderNodeRGB')
+    rgb.outputs[0].default_value = (0.2, 0.4, 0.6, 1.0)
+    tree.links.new(rgb.outputs[0], gout.inputs[0])
+    mat, nt, bsdf = _material("UsesToFloat")
+    group = nt.nodes.new('ShaderNodeGroup')
+    group.node_tree = tree
+    nt.links.new(group.outputs[0], bsdf.inputs["Color"])
+    info, warnings = _convert(mat)
+    assert warnings == []
+    y = 0.2126 * 0.2 + 0.7152 * 0.4 + 0.0722 * 0.6
+    np.testing.assert_allclose(info.diffuse, [y, y, y], atol=1e-5)
+
+
+def test_node_group_with_an_unsupported_node_is_named_and_baked_as_a_whole(addon):
+    """A group with a Noise Texture inside: named once, the Group node with
+    the socket it feeds, and the group's output is what addon/bake.py bakes
+    (the group's nodes are in another tree than the material's)."""
+    from lightcuts_addon.export.nodes import bake_sources
+    tree, gin, gout = _group("Noisy", [], [("Colour", 'NodeSocketColor')])
+    noise = tree.nodes.new('ShaderNodeTexNoise')
+    tree.links.new(noise.outputs["Color"], gout.inputs[0])
+    mat, nt, bsdf = _material("UsesNoisy")
+    group = nt.nodes.new('ShaderNodeGroup')
+    group.node_tree = tree
+    nt.links.new(group.outputs[0], bsdf.inputs["Color"])
+    info, warnings = _convert(mat)
+    hits = [w for w in warnings if f"'{mat.name}'" in w and group.name in w and "Color" in w]
+    assert len(hits) == 1 and len(warnings) == 1, warnings
+    assert [(n.name, s.identifier) for n, s in bake_sources(mat)] == [(group.name, group.outputs[0].identifier)]
+    # its bake is keyed by the group's nodes too: a change inside bakes again
+    from lightcuts_addon.bake import bake_key
+    mesh = bpy.data.meshes.new("Card")
+    mesh.from_pydata([(0, 0, 0), (1, 0, 0), (1, 1, 0)], [], [(0, 1, 2)])
+    mesh.uv_layers.new(name="UVMap")
+    key = bake_key(group, group.outputs[0], mesh)
+    assert bake_key(group, group.outputs[0], mesh) == key
+    noise.inputs["Scale"].default_value = 9.0
+    assert bake_key(group, group.outputs[0], mesh) != key
