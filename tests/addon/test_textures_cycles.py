@@ -140,3 +140,42 @@ def test_noise_texture_baked_through_cycles_matches(addon, tmp_path):
     # a changed node is baked again
     bpy.data.materials["Noisy"].node_tree.nodes["Noise Texture"].inputs["Scale"].default_value = 5.0
     assert bake_procedurals(bpy.context.scene)[0] == 1
+
+
+@pytest.mark.parametrize("case", ["no_uv", "two_users"])
+def test_noise_texture_that_cannot_be_baked_is_named(case, addon, tmp_path):
+    """Issue 13, section 2: a Noise Texture that the pre-render bake cannot
+    bake (its object has no UV map; its material is used by two objects,
+    whose UV layouts one image cannot hold) is not baked, and the render
+    names material, node and socket; the floor takes the socket's own value
+    (the Diffuse BSDF's Color, 0.8), uniform over its pixels."""
+    scene = texture_scenes.build_scene("noise")
+    plane = bpy.data.objects["Plane"]
+    if case == "no_uv":
+        plane.data.uv_layers.remove(plane.data.uv_layers[0])
+    else:
+        twin = plane.copy()            # (sharing its mesh and material)
+        twin.location.x += 6.0
+        scene.collection.objects.link(twin)
+    from lightcuts_addon.bake import bake_procedurals
+    baked, bake_warnings = bake_procedurals(scene)
+    assert baked == 0 and any("'Noisy'" in w and "Noise Texture" in w for w in bake_warnings), bake_warnings
+    scene.render.engine = "LIGHTCUTS"
+    scene.cycles.glossy_bounces = 0
+    scene.lightcuts.spp = 1
+    scene.render.image_settings.file_format = "OPEN_EXR"
+    scene.render.image_settings.color_depth = "32"
+    scene.view_settings.view_transform = "Standard"
+    scene.render.filepath = str(tmp_path / f"lightcuts_noise_{case}.exr")
+    engine = importlib.import_module(addon.__name__ + ".engine")
+    engine.LAST_RENDER = {}
+    bpy.ops.render.render(write_still=True)
+    record = engine.LAST_RENDER
+    assert record.get("error") is None, record.get("error")
+    warnings = [m for level, m in record.get("reports", []) if level == 'WARNING']
+    named = [w for w in warnings if "'Noisy'" in w and "Noise Texture" in w and "'Color' of Diffuse BSDF" in w]
+    assert len(named) == 1, warnings
+    assert not [im for im in bpy.data.images if im.name.startswith("LC bake ") and im.get("lightcuts_valid", False)]
+    lc = record["scene"]
+    noisy = lc.mat_names.index("Noisy")
+    np.testing.assert_allclose(lc.mat_diffuse[noisy], [0.8, 0.8, 0.8], atol=1e-6)
