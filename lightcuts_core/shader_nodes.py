@@ -698,6 +698,22 @@ def _vector_math(ctx, args, p):
         elif op == "CEIL": vec = np.ceil(a)
         elif op == "FRACTION": vec = a - np.floor(a)
         elif op == "MODULO": vec = np.where(b != 0, np.fmod(a, np.where(b != 0, b, 1)), 0.0)
+        elif op == "WRAP":     # Cycles wrapf(a, max b, min c) per component
+            rng = b - c
+            vec = np.where(rng != 0, a - rng * np.floor(_safe_div(a - c, rng)), c)
+        elif op == "POWER": vec = _math_fn("POWER", a, b, c)      # Cycles safe_pow: safe_powf per component
+        elif op == "SIGN": vec = np.sign(a)                       # compatible_sign
+        elif op == "REFRACT":
+            # Cycles refract(a, safe_normalize(b), eta = Scale):
+            # k = 1 - eta^2 (1 - (n.a)^2); k < 0: 0; else eta a - (eta n.a + sqrt k) n
+            nb = np.where(np.linalg.norm(b, axis=1, keepdims=True) > 0,
+                          b / np.maximum(np.linalg.norm(b, axis=1, keepdims=True), 1e-300), 0.0)
+            eta = s
+            na = dot(nb, a)[:, None]
+            k = 1 - eta * eta * (1 - na * na)
+            vec = np.where(k >= 0, eta * a - (eta * na + np.sqrt(np.maximum(k, 0))) * nb, 0.0)
+        elif op == "FACEFORWARD":     # Cycles faceforward(a, b, c): c.b < 0 ? a : -a
+            vec = np.where(dot(c, b)[:, None] < 0, a, -a)
         elif op == "SNAP": vec = np.floor(_safe_div(a, b)) * b
         elif op == "SINE": vec = np.sin(a)
         elif op == "COSINE": vec = np.cos(a)
@@ -710,7 +726,7 @@ def _vector_math(ctx, args, p):
 VECTOR_MATH_OPERATIONS = frozenset(
     "ADD SUBTRACT MULTIPLY DIVIDE MULTIPLY_ADD CROSS_PRODUCT PROJECT REFLECT DOT_PRODUCT DISTANCE "
     "LENGTH SCALE NORMALIZE ABSOLUTE MINIMUM MAXIMUM FLOOR CEIL FRACTION MODULO SNAP SINE COSINE "
-    "TANGENT".split())
+    "TANGENT WRAP POWER SIGN REFRACT FACEFORWARD".split())
 
 
 @_op("mix", 1)

@@ -20,6 +20,8 @@ one variant per plane:
   Power, Floored Modulo, Snap;
 - ``vector_math``: Cross Product, Reflect, Fraction, Dot Product,
   Normalize, Project;
+- ``vector_math_more``: Refract (IOR 1.6: total internal reflection over
+  part of the plane), Faceforward; Power (a negative base), Sign, Wrap;
 - ``curves``: RGB Curves with a bent combined and red curve, on a colour
   whose red channel goes to 1.4 (past the curves' end Cycles extrapolates
   the end segment when the mapping's Extend is Extrapolated, Blender's
@@ -27,6 +29,10 @@ one variant per plane:
   Fac 0.6;
 - ``color_ops``: Bright/Contrast; Gamma then Invert;
 - ``mix``: Mix (colour) Overlay, Screen, Divide, Linear Light; Mix (float);
+- ``mix_more``: Mix (colour) Burn, Dodge, Soft Light; Hue, Saturation,
+  Color, Value;
+- ``color_modes``: Combine Color HSV into Separate Color HSL, Combine HSL
+  into Separate HSV;
 - ``map_range``: Map Range (linear, clamped and not) and Clamp (min max);
 - ``procedural``: Checker on Generated coordinates; Gradient (radial,
   diagonal, easing) through Mapping on Object coordinates;
@@ -46,7 +52,7 @@ import bpy
 import texture_scenes as ts
 
 # the kinds test_converters_cycles renders (and make_converter_refs.py makes)
-KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group")
+KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more")
 SAMPLES = 64   # Cycles samples per reference (pixel-centre sampling, suns: no noise but the AA filter's)
 
 
@@ -163,6 +169,40 @@ def _vector_math(nt, k):
     return _rgb(nt, _lin(nt, sep.outputs["X"], 0.8, 0.1), _lin(nt, dot, 0.9, 0.1), _lin(nt, sep.outputs["Z"], 0.8, 0.1))
 
 
+def _vector_math_more(nt, k):
+    """Refract, Faceforward (plane 0); Power, Sign, Wrap (plane 1)."""
+    coords = nt.nodes.new("ShaderNodeTexCoord")
+
+    def vm(op, a, b=None, c=None, scale=None):
+        node = nt.nodes.new("ShaderNodeVectorMath")
+        node.operation = op
+        for i, x in enumerate((a, b, c)):
+            if isinstance(x, tuple):
+                node.inputs[i].default_value = x
+            elif x is not None:
+                nt.links.new(x, node.inputs[i])
+        if scale is not None:
+            node.inputs["Scale"].default_value = scale
+        return node.outputs["Vector"]
+
+    def xyz(v):
+        sep = nt.nodes.new("ShaderNodeSeparateXYZ")
+        nt.links.new(v, sep.inputs[0])
+        return sep.outputs["X"], sep.outputs["Y"], sep.outputs["Z"]
+
+    uv = coords.outputs["UV"]
+    if k == 0:
+        incident = vm("NORMALIZE", vm("SUBTRACT", uv, (0.5, 0.5, 0.6)))
+        refr = xyz(vm("ABSOLUTE", vm("REFRACT", incident, (0.0, 0.3, 1.0), scale=1.6)))   # IOR 1.6: some k < 0
+        face = xyz(vm("FACEFORWARD", (0.3, 0.3, 0.3), vm("SUBTRACT", uv, (0.5, 0.5, 0.0)), (1.0, 0.4, 0.0)))
+        return _rgb(nt, _lin(nt, refr[0], 0.8, 0.1), _lin(nt, face[0], 1.0, 0.4), _lin(nt, refr[2], 0.6, 0.1))
+    power = xyz(vm("POWER", vm("SUBTRACT", vm("MULTIPLY", uv, (1.5, 1.0, 1.0)), (0.3, 0.2, 0.0)), (2.0, 0.5, 1.0)))
+    sign = xyz(vm("SIGN", vm("SUBTRACT", uv, (0.5, 0.3, 0.0))))
+    wrap = xyz(vm("WRAP", vm("MULTIPLY", uv, (3.0, 3.0, 1.0)), (1.0, 1.0, 1.0), (0.2, 0.2, 0.2)))
+    g = _math(nt, "ADD", _lin(nt, power[1], 0.5, 0.3), _math(nt, "MULTIPLY", sign[1], 0.15))
+    return _rgb(nt, _lin(nt, power[0], 0.3, 0.05), g, _lin(nt, wrap[0], 0.7, 0.05))
+
+
 def _curves(nt, k):
     node = nt.nodes.new("ShaderNodeRGBCurve")
     mapping = node.mapping
@@ -223,6 +263,46 @@ def _mix(nt, k):
     lin = _mix_node(nt, "RGBA", "LINEAR_LIGHT", u, div, (0.45, 0.4, 0.5, 1.0))
     f = _mix_node(nt, "FLOAT", None, v, 0.2, 0.9)
     return _mix_node(nt, "RGBA", "MULTIPLY", f, lin, (0.9, 0.7, 0.8, 1.0))
+
+
+def _mix_more(nt, k):
+    """The Mix (colour) blend modes of Cycles' svm_mix beyond _mix's: Burn,
+    Dodge, Soft Light (plane 0); Hue, Saturation, Color, Value (plane 1)."""
+    u, v = _uv(nt)
+    colour = _uv_colour(nt)
+    if k == 0:
+        burn = _mix_node(nt, "RGBA", "BURN", u, colour, (0.9, 0.6, 0.8, 1.0))
+        dodge = _mix_node(nt, "RGBA", "DODGE", v, burn, (0.5, 0.3, 0.6, 1.0))
+        return _mix_node(nt, "RGBA", "SOFT_LIGHT", 0.7, dodge, (0.3, 0.8, 0.4, 1.0))
+    hue = _mix_node(nt, "RGBA", "HUE", u, colour, (0.2, 0.3, 0.9, 1.0))
+    sat = _mix_node(nt, "RGBA", "SATURATION", v, hue, (0.9, 0.1, 0.1, 1.0))
+    col = _mix_node(nt, "RGBA", "COLOR", 0.5, sat, (0.1, 0.7, 0.3, 1.0))
+    return _mix_node(nt, "RGBA", "VALUE", u, col, (0.3, 0.3, 0.6, 1.0))
+
+
+def _color_modes(nt, k):
+    """Combine / Separate Color in HSV and HSL modes."""
+    u, v = _uv(nt)
+
+    def node(kind, mode, inputs):
+        n = nt.nodes.new(kind)
+        n.mode = mode
+        for i, x in enumerate(inputs):
+            if isinstance(x, (int, float)):
+                n.inputs[i].default_value = float(x)
+            else:
+                nt.links.new(x, n.inputs[i])
+        return n
+
+    if k == 0:
+        comb = node("ShaderNodeCombineColor", "HSV", (u, _lin(nt, v, 0.5, 0.4), 0.8))
+        sep = node("ShaderNodeSeparateColor", "HSL", ())
+    else:
+        comb = node("ShaderNodeCombineColor", "HSL", (v, 0.7, _lin(nt, u, 0.4, 0.3)))
+        sep = node("ShaderNodeSeparateColor", "HSV", ())
+    nt.links.new(comb.outputs[0], sep.inputs[0])
+    h, s_, l_ = sep.outputs[0], sep.outputs[1], sep.outputs[2]
+    return _rgb(nt, _lin(nt, h, 0.8, 0.1), _lin(nt, s_, 0.7, 0.1), _lin(nt, l_, 0.9, 0.05))
 
 
 def _map_range(nt, k):
@@ -355,8 +435,10 @@ def _group(nt, k):
     return outer.outputs[0]
 
 
-CHAINS = {"hue_sat": _hue_sat, "math": _math_chain, "vector_math": _vector_math, "curves": _curves,
-          "color_ops": _color_ops, "mix": _mix, "map_range": _map_range, "procedural": _procedural,
+CHAINS = {"hue_sat": _hue_sat, "math": _math_chain, "vector_math": _vector_math,
+          "vector_math_more": _vector_math_more, "curves": _curves,
+          "color_ops": _color_ops, "mix": _mix, "mix_more": _mix_more, "color_modes": _color_modes,
+          "map_range": _map_range, "procedural": _procedural,
           "coords": _coords, "group": _group}
 
 
