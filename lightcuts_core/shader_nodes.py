@@ -769,11 +769,43 @@ def blend(mode, f, a, b):
         if mode == "OVERLAY":
             return np.where(a < 0.5, a * (1 - f + 2 * f * b), 1 - (1 - f + 2 * f * (1 - b)) * (1 - a))
         if mode == "LINEAR_LIGHT": return a + f * (2 * b - 1)
+        if mode == "DODGE":
+            # svm_mix_dodge: a != 0: tmp = 1 - f b; tmp <= 0: 1, else min(a / tmp, 1)
+            tmp = 1 - f * b
+            return np.where(a != 0, np.where(tmp <= 0, 1.0, np.minimum(a / np.where(tmp > 0, tmp, 1), 1)), a)
+        if mode == "BURN":
+            # svm_mix_burn: tmp = (1 - f) + f b; tmp <= 0: 0, else clamp(1 - (1 - a) / tmp, 0, 1)
+            tmp = (1 - f) + f * b
+            return np.where(tmp <= 0, 0.0, np.clip(1 - (1 - a) / np.where(tmp > 0, tmp, 1), 0, 1))
+        if mode == "SOFT_LIGHT":
+            # svm_mix_soft: scr = 1 - (1 - b)(1 - a); (1 - f) a + f ((1 - a) b a + a scr)
+            scr = 1 - (1 - b) * (1 - a)
+            return (1 - f) * a + f * ((1 - a) * b * a + a * scr)
+        if mode in ("HUE", "SATURATION", "VALUE", "COLOR"):
+            return _blend_hsv(mode, f, a, b)
     raise ValueError(f"mix: blend mode {mode} is not supported")
 
 
+def _blend_hsv(mode, f, a, b):
+    """Cycles' svm_mix_hue / _sat / _val / _color (color_util.h), (P,3):
+    Hue takes b's hue (where b has saturation), Color its hue and
+    saturation, both mixed by f; Saturation and Value mix a's saturation /
+    value with b's (Saturation only where a has saturation)."""
+    f = np.broadcast_to(np.asarray(f, np.float64), a.shape)[:, :1]
+    h1, s1, v1 = _rgb_to_hsv(np.asarray(a, np.float64))
+    h2, s2, v2 = _rgb_to_hsv(np.asarray(b, np.float64))
+    g = f[:, 0]
+    if mode == "HUE":
+        return np.where((s2 != 0)[:, None], a + (_hsv_to_rgb(h2, s1, v1) - a) * f, a)
+    if mode == "COLOR":
+        return np.where((s2 != 0)[:, None], a + (_hsv_to_rgb(h2, s2, v1) - a) * f, a)
+    if mode == "SATURATION":
+        return np.where((s1 != 0)[:, None], _hsv_to_rgb(h1, (1 - g) * s1 + g * s2, v1), a)
+    return _hsv_to_rgb(h1, s1, (1 - g) * v1 + g * v2)          # VALUE
+
+
 BLEND_MODES = frozenset("MIX ADD MULTIPLY SUBTRACT SCREEN DIVIDE DIFFERENCE EXCLUSION DARKEN LIGHTEN "
-                        "OVERLAY LINEAR_LIGHT".split())
+                        "OVERLAY LINEAR_LIGHT DODGE BURN SOFT_LIGHT HUE SATURATION VALUE COLOR".split())
 
 
 @_op("invert", 1)

@@ -292,11 +292,12 @@ class ProgramBuilder:
         sock = node.inputs[key] if isinstance(key, int) else node.inputs.get(key)
         if sock is None:
             return None
-        src = self.follow(sock, f"'{sock.name}' of {node.name}")
+        source = _source(sock, self.path)
+        src = self._follow(source, f"'{sock.name}' of {node.name}")
         if src is None:
             if want == 'shader':
                 return None
-            sock = _source(sock, self.path).default      # (a Group node's input, when one feeds it)
+            sock = source.default      # (a Group node's input, when one feeds it)
             value = getattr(sock, "default_value", 0.0)
             try:
                 vals = [float(x) for x in value][:3]
@@ -347,7 +348,9 @@ class ProgramBuilder:
         nothing does. A node group entered from the material's own tree
         whose nodes are not all evaluated natively is, as a whole, a node
         not evaluated natively (named; baked by addon/bake.py)."""
-        src = _source(sock, self.path)
+        return self._follow(_source(sock, self.path), feeds)
+
+    def _follow(self, src, feeds=""):
         if src.node is None:
             return None
         if src.entry is None or self.path:

@@ -47,14 +47,22 @@ def test_unsupported_node_is_named(addon, kind):
                for w in warnings), warnings
 
 
-def test_unsupported_math_operation_and_blend_mode_are_named(addon):
-    mat, nt, bsdf = _material("OddMix")
-    mix = nt.nodes.new('ShaderNodeMix')
-    mix.data_type = 'RGBA'
-    mix.blend_type = 'HUE'
-    nt.links.new(mix.outputs[2], bsdf.inputs["Color"])
+def test_unsupported_node_settings_are_named(addon):
+    """Settings of native nodes that are not evaluated natively: Map Range's
+    Smooth Step, Clamp's Range type (every Math / Vector Math operation and
+    Mix blend mode is native)."""
+    mat, nt, bsdf = _material("OddRange")
+    node = nt.nodes.new('ShaderNodeMapRange')
+    node.interpolation_type = 'SMOOTHSTEP'
+    nt.links.new(node.outputs[0], bsdf.inputs["Color"])
     _, warnings = _convert(mat)
-    assert any("'OddMix'" in w and "HUE" in w for w in warnings), warnings
+    assert any("'OddRange'" in w and "SMOOTHSTEP" in w for w in warnings), warnings
+    mat, nt, bsdf = _material("OddClamp")
+    node = nt.nodes.new('ShaderNodeClamp')
+    node.clamp_type = 'RANGE'
+    nt.links.new(node.outputs[0], bsdf.inputs["Color"])
+    _, warnings = _convert(mat)
+    assert any("'OddClamp'" in w and "RANGE" in w for w in warnings), warnings
 
 
 def test_textured_material_becomes_a_program(addon):
