@@ -878,6 +878,44 @@ def _hue_sat(ctx, args, p):
     return np.maximum(out, 0).astype(np.float32),
 
 
+def _rgb_to_hsl(c):
+    """Cycles' rgb_to_hsl (util/color.h): h, s, l (P,) of colours (P,3)."""
+    r, g, b = c[:, 0], c[:, 1], c[:, 2]
+    cmax, cmin = c.max(axis=1), c.min(axis=1)
+    lum = np.minimum(1.0, (cmax + cmin) / 2)
+    d = cmax - cmin
+    grey = cmax == cmin
+    safe = np.where(grey, 1.0, d)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # s = l > 0.5 ? d / (2 - cmax - cmin) : d / (cmax + cmin)
+        s = np.where(lum > 0.5, d / np.where(grey, 1.0, 2 - cmax - cmin), d / np.where(grey, 1.0, cmax + cmin))
+    h = np.where(cmax == r, (g - b) / safe + np.where(g < b, 6.0, 0.0),
+                 np.where(cmax == g, (b - r) / safe + 2, (r - g) / safe + 4))
+    return np.where(grey, 0.0, h) / 6, np.where(grey, 0.0, s), lum
+
+
+def _hsl_to_rgb(h, s, lum):
+    """Cycles' hsl_to_rgb: n = clamp((|6h - 3| - 1, 2 - |6h - 2|, 2 - |6h - 4|), 0, 1);
+    (n - 0.5) (1 - |2l - 1|) s + l."""
+    n = np.clip(np.stack([np.abs(h * 6 - 3) - 1, 2 - np.abs(h * 6 - 2), 2 - np.abs(h * 6 - 4)], axis=1), 0, 1)
+    chroma = (1 - np.abs(2 * lum - 1)) * s
+    return (n - 0.5) * chroma[:, None] + lum[:, None]
+
+
+@_op("color_mode", 1)
+def _color_mode(ctx, args, p):
+    """Combine / Separate Color in HSV or HSL mode (Cycles svm_combine_color /
+    svm_separate_color). params mode HSV | HSL, to_rgb (Combine: the args'
+    (h, s, v / l) -> RGB; Separate: RGB -> (h, s, v / l)). args (P,3)."""
+    c = _v(args[0], ctx.n).astype(np.float64)
+    hsv = p["mode"] == "HSV"
+    if p["to_rgb"]:
+        out = (_hsv_to_rgb if hsv else _hsl_to_rgb)(c[:, 0], c[:, 1], c[:, 2])
+    else:
+        out = np.stack((_rgb_to_hsv if hsv else _rgb_to_hsl)(c), axis=1)
+    return out.astype(np.float32),
+
+
 @_op("separate", 3)
 def _separate(ctx, args, p):
     c = _v(args[0], ctx.n)

@@ -740,15 +740,18 @@ class ProgramBuilder:
         return self.emit("combine", [self.input(node, i, 'float') for i in range(3)])
 
     def _n_ShaderNodeSeparateColor(self, node, sock, name, feeds):
-        if node.mode != 'RGB':
-            return self._unsupported(node, feeds, f"mode {node.mode}")
-        reg = self.emit("separate", [self.input(node, 0, 'vector')])
-        return reg + {"Red": 0, "Green": 1, "Blue": 2}[name]
+        colour = self.input(node, 0, 'vector')
+        if node.mode != 'RGB':       # (HSV, HSL: Cycles' rgb_to_hsv / rgb_to_hsl)
+            colour = self.emit("color_mode", [colour], {"mode": node.mode, "to_rgb": False})
+        reg = self.emit("separate", [colour])
+        index = {s.identifier: i for i, s in enumerate(node.outputs)}[sock.identifier]
+        return reg + index
 
     def _n_ShaderNodeCombineColor(self, node, sock, name, feeds):
-        if node.mode != 'RGB':
-            return self._unsupported(node, feeds, f"mode {node.mode}")
-        return self.emit("combine", [self.input(node, i, 'float') for i in range(3)])
+        reg = self.emit("combine", [self.input(node, i, 'float') for i in range(3)])
+        if node.mode != 'RGB':       # (HSV, HSL: Cycles' hsv_to_rgb / hsl_to_rgb)
+            reg = self.emit("color_mode", [reg], {"mode": node.mode, "to_rgb": True})
+        return reg
 
     def _n_ShaderNodeInvert(self, node, sock, name, feeds):
         return self.emit("invert", [self.input(node, "Fac", 'float'), self.input(node, "Color", 'vector')])

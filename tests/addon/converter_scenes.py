@@ -52,7 +52,7 @@ import bpy
 import texture_scenes as ts
 
 # the kinds test_converters_cycles renders (and make_converter_refs.py makes)
-KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more")
+KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes")
 SAMPLES = 64   # Cycles samples per reference (pixel-centre sampling, suns: no noise but the AA filter's)
 
 
