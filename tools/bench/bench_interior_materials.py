@@ -12,9 +12,10 @@ normal / bump maps and their nodes are what differs.
     .venv/bin/python tools/bench/bench_interior_materials.py [--size 160x120] [--repeat 2] [--block-cuts on,off]
 
 Prints per render: process CPU (best of --repeat, the variants
-interleaved), cut mean, shadow rays per pixel, and the overhead against
+interleaved, their order reversed every other round), cut mean, shadow rays per pixel, and the overhead against
 plain nodes (block cuts; and with --block-cuts on,off also with a cut per
-pixel: the cut growth that the image itself asks for).
+pixel: the cut growth that the image itself asks for), and textured
+against plain nodes of the same round (median and range over the rounds).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import os
+import statistics
 import sys
 import time
 
@@ -108,8 +110,9 @@ def main(argv=None):
             settings = dataclasses.replace(engine_settings, processes=False, threads=1, glossy_samples=0,
                                            visibility_grid=False, block_cuts=mode)
             cpu, stats = {n: [] for n in scenes}, {}
-            for _ in range(args.repeat):
-                for name in scenes:  # interleaved: the machine's load drifts
+            for round_ in range(args.repeat):
+                # interleaved (the machine's load drifts), the order reversed every other round
+                for name in (list(scenes) if round_ % 2 == 0 else list(scenes)[::-1]):
                     c0 = time.process_time()
                     res = renderers[name].render(settings)
                     cpu[name].append(time.process_time() - c0)
@@ -121,6 +124,11 @@ def main(argv=None):
                       f"({100 * (best[name] - best['plain nodes']) / best['plain nodes']:+.1f}% against plain nodes), "
                       f"cut mean {s.cut_mean:.1f}, shadow rays/px {s.shadow_rays_per_pixel:.1f}; every run "
                       + ", ".join(f"{c:.2f}" for c in cpu[name]), flush=True)
+            # the two renders of a round are the closest in time: their ratio, median and range over the rounds
+            ratio = [t / p - 1 for t, p in zip(cpu["textured"], cpu["plain nodes"])]
+            print(f"block cuts {'on' if mode else 'off'}, textured against plain nodes of the same round, median "
+                  f"(range) of {args.repeat}: {100 * statistics.median(ratio):+.1f}% "
+                  f"({100 * min(ratio):+.1f}% to {100 * max(ratio):+.1f}%)", flush=True)
     finally:
         for r in renderers.values():
             r.close()
