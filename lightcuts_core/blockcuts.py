@@ -44,7 +44,8 @@ import threading
 
 import numpy as np
 
-from .bounds import (BOUND_INFLATE, BOX_MARGIN, _cone_frames, soft_group_bound, emitter_cos_ub_framed, fresnel_dielectric_ub,
+from .bounds import (BOUND_INFLATE, BOX_MARGIN, _cone_frames, soft_group_bound, soft_spot_bound, soft_spot_rows,
+                     emitter_cos_ub_framed, fresnel_dielectric_ub,
                      distribution_d_bound, fresnel_interval)
 from . import cuts as _cuts
 from .cuts import (CutRefinement, CutResult, CutStats, cut_threshold, error_bounds, floored, gather_mgv,
@@ -410,7 +411,20 @@ def _soft_inside_groups(ub, rows, soft_rows, node_cone, terms=None) -> None:
     of the disk's pairs, or that bound alone where every pair is the
     disk's (bounds.soft_group_bound: the nodes' sectors of disk images, G
     <= d / (4 t_min^3), the spot's cone), times the block's material bound
-    over the vectors to the disk points."""
+    over the vectors to the disk points; before that, for every pair of a
+    node of one spot's lights (bounds.soft_spot_rows), ub times the spot's
+    cone over the block's box."""
+    sp = soft_spot_rows(soft_rows)
+    if sp.size:
+        # a node of one spot's lights: its usual bound times the spot's cone over the block's box
+        # (bounds.soft_spot_rows), x the box's centre, the disk points' ball widened by its half-diagonal
+        r = np.take(rows, sp, axis=0)
+        lo, hi = r[:, _G_PMIN].astype(np.float64), r[:, _G_PMAX].astype(np.float64)
+        half = np.sqrt(np.einsum("ij,ij->i", hi - lo, hi - lo)) * 0.5 * (1 + 1e-6)
+        f = soft_spot_bound((lo + hi) * 0.5, np.take(soft_rows, sp, axis=0), half)
+        with np.errstate(invalid="ignore"):
+            v = ub[sp] * f[:, None]
+        ub[sp] = np.where(np.isnan(v), np.float32(np.inf), v)
     part = soft_group_bound(rows[:, _G_PMIN], rows[:, _G_PMAX], soft_rows, node_cone[:, 6:9], node_cone[:, 9])
     if part is None:
         return

@@ -772,7 +772,8 @@ def upper_bound_mg(kind: str, points: ShadingPoints, point_idx, bbox_min, bbox_m
         (oriented only; None = whole sphere).
     min_d2: clamped VPLs (Scene.vpl_clamp^2): G uses max(d^2, min_d2).
     soft_ball (R,15) or None: the nodes' rows of sphere_lights.node_soft_balls
-        (oriented: the bound is the max with soft_inside_bound's).
+        (oriented: the bound is the max with soft_inside_bound's; a node of
+        one spot's lights takes its cone, soft_spot_rows).
 
     Returns (R,3) float32 >= mg of every light of the node (per channel),
     inf where x lies inside or on the node's box (omni, oriented; 0 in a
@@ -803,6 +804,14 @@ def upper_bound_mg(kind: str, points: ShadingPoints, point_idx, bbox_min, bbox_m
                                       any_glossy, min_d2, widen)
     if kind == "oriented" and soft_ball is not None and n_pairs:
         soft_ball = np.asarray(soft_ball, np.float32)
+        sp = soft_spot_rows(soft_ball)
+        if sp.size:
+            # (a node of one spot's lights: the spot's cone from the disk points, soft_spot_rows)
+            pos = points.position if point_idx is None else _pick(points.position, point_idx)
+            f = soft_spot_bound(np.take(pos, sp, axis=0), np.take(soft_ball, sp, axis=0))
+            with np.errstate(invalid="ignore"):
+                v = out[sp] * f[:, None]
+            out[sp] = np.where(np.isnan(v), np.float32(np.inf), v)
         rows, ub = soft_inside_bound(points, point_idx, soft_ball,
                                      None if cone_axis is None else np.asarray(cone_axis, np.float32),
                                      None if cone_axis is None else np.asarray(cone_cos, np.float32))
@@ -1093,13 +1102,29 @@ def _spot_cone_bound(x, sr, centre, radius) -> np.ndarray:
     return out
 
 
-def soft_spot_bound(x, soft_rows) -> np.ndarray:
+def soft_spot_bound(x, soft_rows, spread=None) -> np.ndarray:
     """(F,) float32: _spot_cone_bound with the disk points anywhere in the
-    spheres' balls (the padded ball of the one sphere)."""
+    spheres' balls (the padded ball of the one sphere); spread (F,) or
+    None: the points lie within it of x (a block's box: its half-diagonal,
+    which widens the ball of directions as the disk points' ball does)."""
     sr = np.asarray(soft_rows)
     centre = (sr[:, 0:3].astype(np.float64) + sr[:, 3:6]) * 0.5
     radius = sr[:, 7].astype(np.float64) + np.abs(sr[:, 3:6] - sr[:, 0:3]).max(axis=1)
+    if spread is not None:
+        radius = radius + np.asarray(spread, np.float64)
     return _spot_cone_bound(np.asarray(x), sr, centre, radius).astype(np.float32)
+
+
+def soft_spot_rows(soft_rows) -> np.ndarray:
+    """(S,) the rows of soft_rows (node_soft_balls rows) whose node's
+    lights are all one Soft Falloff spot's (column 8 >= 0, 14 > 0, a cone:
+    12 >= -1): every pair of such a node, the disk's or not, carries the
+    spot's smoothstep of the direction from a disk point y' to x
+    (sphere_lights._disk_cos_axis, inside_disk), so the node's usual bound
+    times soft_spot_bound still bounds it (the factor <= 1 left out of the
+    usual bound, the horizon factor, stays out)."""
+    sr = np.asarray(soft_rows)
+    return np.flatnonzero((sr[:, 8] >= 0) & (sr[:, 14] > 0) & (sr[:, 12] >= -1))
 
 
 class NodeTable:
@@ -1190,16 +1215,22 @@ def _error_chunk(kind, points, pt, table, nodes, any_glossy, out, min_d2=0.0, wi
     if ii is not None:
         out[ii] = np.where(pos, np.float32(np.inf), np.float32(0))
     if kind == "oriented" and table.soft_ball is not None:
+        sb = np.take(table.soft_ball, nodes, axis=0)
+        sp = soft_spot_rows(sb)
+        if sp.size:
+            # (a node of one spot's lights: the spot's cone from the disk points; inf * 0 = nan -> inf below)
+            with np.errstate(invalid="ignore"):
+                out[sp] *= soft_spot_bound(np.take(x, sp, axis=0), np.take(sb, sp, axis=0))
         # points possibly inside a Soft Falloff sphere of the node: the disk's pairs
         cone = None if table.cone is None else np.take(table.cone, nodes, axis=0)
-        rows, ub = soft_inside_bound(points, pt, np.take(table.soft_ball, nodes, axis=0),
+        rows, ub = soft_inside_bound(points, pt, sb,
                                      None if cone is None else cone[:, 6:9], None if cone is None else cone[:, 9])
         if rows is not None:
             il = np.take(node[:, 6:9], rows, axis=0)            # intensity LUMINANCE / pi
             with np.errstate(invalid="ignore"):
                 e = np.einsum("ij,ij->i", ub, il) * np.float32(np.pi)
             e = np.where(np.isnan(e), np.float32(np.inf), e)
-            only = soft_disk_only(np.take(x, rows, axis=0), np.take(table.soft_ball, np.take(nodes, rows), axis=0))
+            only = soft_disk_only(np.take(x, rows, axis=0), np.take(sb, rows, axis=0))
             # (every pair of the node is the disk's: its bound alone; else the max of both)
             out[rows] = np.where(only, e, np.maximum(np.take(out, rows), e))
     nan = np.isnan(out)

@@ -706,9 +706,10 @@ def _floor_spot_scene():
 def test_tree_bounds_hold_near_a_soft_spot_sphere():
     """The spot sphere over the floor: every node bounds the M*G (the disk's
     pairs within DISK_MAP_SPOT r, with the cone from each disk point) of each of
-    its lights at floor points around, in front of and behind the spot,
-    and the bound of the disk's pairs takes the cone (soft_spot_bound:
-    behind the spot far below the bound without it)."""
+    its lights at floor points around, in front of and behind the spot
+    (out to 7 r), and the bound of the disk's pairs takes the cone
+    (soft_spot_bound: behind the spot far below the bound without it), as
+    the usual bound of a node of the spot's lights does beyond the map."""
     from lightcuts_core import bounds
     from lightcuts_core.lightforest import LightForest
     from lightcuts_core.sphere_lights import DISK_MAP_SPOT
@@ -718,7 +719,8 @@ def test_tree_bounds_hold_near_a_soft_spot_sphere():
     r = 0.3
     ang = np.linspace(0, 2 * math.pi, 9, endpoint=False)
     xy = [(0.3 + s * r * math.cos(a), s * r * math.sin(a))
-          for s in (0.5, 0.9, 1.2, 1.6, 2.5, 0.98 * float(DISK_MAP_SPOT), 1.02 * float(DISK_MAP_SPOT)) for a in ang]
+          for s in (0.5, 0.9, 1.2, 1.6, 2.5, 0.98 * float(DISK_MAP_SPOT), 1.02 * float(DISK_MAP_SPOT), 4.5, 7.0)
+          for a in ang]
     points = _floor_points(xy)
     p = len(xy)
     pt = np.repeat(np.arange(p), anc.size)
@@ -746,6 +748,13 @@ def test_tree_bounds_hold_near_a_soft_spot_sphere():
     ones[:, 12] = -2
     _, without = bounds.soft_inside_bound(points, pt[rows], ones)
     assert np.all(with_cone <= without) and np.median(with_cone[behind, 0] / without[behind, 0]) < 0.1
+    # beyond the map radius the usual bound of a node of the spot's lights takes the cone too
+    # (bounds.soft_spot_rows): behind and beside the spot, most of those bounds are 0
+    far = ~only & (np.linalg.norm(points.position[pt, :2] - [0.3, 0.0], axis=1) > 1.1 * float(DISK_MAP_SPOT) * r)
+    spot_node = np.zeros(nodes.size, bool)
+    spot_node[bounds.soft_spot_rows(forest.soft_ball[nodes])] = True
+    out_of_cone = far & spot_node & (usual[:, 0] > 0) & (mg[:, 0] == 0)
+    assert out_of_cone.sum() > 1000 and np.mean(ub[out_of_cone, 0] == 0) > 0.5, np.mean(ub[out_of_cone, 0] == 0)
 
 
 def test_lightcuts_near_a_soft_spot_sphere_within_bounds_and_exact_at_error_0():
@@ -817,7 +826,7 @@ def test_block_bounds_hold_inside_and_near_soft_spheres(which):
     if which == "sunk":
         scene, centre, r, ring = _floor_sphere_scene(), (0.8, 0.2), 0.35, (0.0, 0.2, 0.37)
     else:
-        scene, centre, r, ring = _floor_spot_scene(), (0.3, 0.0), 0.3, (0.0, 0.45, 0.9, 1.0)
+        scene, centre, r, ring = _floor_spot_scene(), (0.3, 0.0), 0.3, (0.0, 0.45, 0.9, 1.0, 1.5)
     ang = np.linspace(0, 2 * math.pi, 4, endpoint=False) + 0.3
     offsets = [(s * math.cos(a), s * math.sin(a)) for s in ring for a in ang]
     forest, mg, ub, nodes, only = _block_bounds(scene, centre, r, offsets, (0.02, 0.08, 0.25), glossy=True)
