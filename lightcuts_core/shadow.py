@@ -36,6 +36,43 @@ def has_transparency(scene) -> bool:
     return bool(alpha is not None and np.any(np.asarray(alpha) < 1))
 
 
+def see_through_triangles(scene) -> np.ndarray:
+    """(T,) bool: the triangles whose material may let a shadow ray through
+    somewhere (surface.uniform_shadow not 0: partly covering, or evaluated
+    per point). Kept on the Scene object."""
+    from .surface import uniform_shadow
+    per_material = uniform_shadow(scene)
+    cached = getattr(scene, "_see_through_triangles", None)
+    if cached is None or cached[0] is not per_material:   # (kept while the materials' factors are)
+        factor = per_material[np.asarray(scene.tri_material)]             # 0: opaque everywhere
+        cached = scene._see_through_triangles = (per_material, ~(factor == 0))   # (NaN: per point, may pass)
+    return cached[1]
+
+
+def see_through_tracer(scene, tracer):
+    """A tracer over the see-through triangles of ``tracer``'s (a
+    lightsets.SubsetTracer, cached on the scene's tracer), or None when
+    every triangle is opaque (``tracer`` itself when its triangles are not
+    the scene's: every blocked ray walks). A shadow ray that ``tracer`` finds blocked and
+    that crosses none of these triangles is blocked by an opaque one: V = 0
+    with no walk through the layers (transmittance), the same value as the
+    walk's except for a ray whose blocker lies exactly at its end (hit t ==
+    tfar: Embree's occluded counts it, the walk's t < tfar does not; V = 0
+    now, as in a scene without see-through materials; 28 of ~10M rays on the
+    conference with indirect light). Scenes with a few alpha cards (the
+    conference's 72 of 63,718 triangles) so skip the walk's closest-hit rays
+    for nearly every blocked shadow ray."""
+    from .lightsets import SubsetTracer, subset_tracer
+    mask = see_through_triangles(scene)
+    if isinstance(tracer, SubsetTracer):   # (a blocker set's: its see-through triangles)
+        mask = mask & tracer.mask
+    elif len(getattr(tracer, "tri_vertices", ())) != mask.shape[0]:
+        return tracer                      # (not the scene's triangles: every blocked ray walks)
+    if not mask.any():
+        return None
+    return subset_tracer(tracer, mask)
+
+
 def transmittance(scene, tracer, origin, direction, tfar, offset_scale,
                   layers: int = TRANSPARENT_SHADOW_LAYERS) -> np.ndarray:
     """(R,) float32 visibility of R shadow rays origin (R,3), unit direction
@@ -197,13 +234,27 @@ def _shadow_rays(mg, rows, origin, direction, tfar, scene, tracer, offset_scale,
         blocked = tracer.occluded(origin, direction, tfar, threads=1)
     with timer("shading"):
         blocked = np.flatnonzero(blocked)
+        see_through = see_through_tracer(scene, tracer) if blocked.size and has_transparency(scene) else None
+        if see_through is not None:
+            # V = 0 for the rays no partly covering triangle crosses (only
+            # opaque ones block them); the others walk through the layers
+            if see_through is tracer:      # (not the scene's triangles: every blocked ray walks)
+                crossed = np.ones(blocked.size, bool)
+            else:
+                with timer("shadow_rays"):
+                    crossed = see_through.occluded(origin[blocked], direction[blocked], tfar[blocked],
+                                                   threads=1)
+            walk = np.take(blocked, np.flatnonzero(crossed))
+            if walk.size:
+                with timer("shadow_rays"):  # (through partly covering surfaces)
+                    vis = transmittance(scene, tracer, origin[walk], direction[walk], tfar[walk],
+                                        offset_scale)
+                # (the walked rows first, scaled by V; then every blocked row
+                # not walked zeroed: V = 0)
+                walk_rows = walk if rows is None else np.take(rows, walk)
+                for c in range(3):
+                    mg[:, c][walk_rows] *= vis
+                blocked = np.take(blocked, np.flatnonzero(~crossed))
         hit_rows = blocked if rows is None else np.take(rows, blocked)
-        if blocked.size and has_transparency(scene):
-            with timer("shadow_rays"):  # (through partly covering surfaces)
-                vis = transmittance(scene, tracer, origin[blocked], direction[blocked], tfar[blocked],
-                                    offset_scale)
-            for c in range(3):
-                mg[:, c][hit_rows] *= vis
-        else:
-            for c in range(3):  # (a channel at a time: eval_mg's fast path is column-major)
-                mg[:, c][hit_rows] = 0
+        for c in range(3):  # (a channel at a time: eval_mg's fast path is column-major)
+            mg[:, c][hit_rows] = 0
