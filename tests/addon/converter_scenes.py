@@ -38,6 +38,8 @@ one variant per plane:
   diagonal, easing) through Mapping on Object coordinates;
 - ``coords``: an image texture on Object coordinates (Clip) and on
   Generated coordinates (Extend);
+- ``uv_maps``: an image on a second UV map through a UV Map node; Mapping
+  of type Texture, Vector and Normal into a Linear, Mirror lookup;
 - ``group``: one node group (Hue/Saturation and Math inside, a colour and
   a float input) used twice per material with different inputs, and a
   nested group.
@@ -52,7 +54,7 @@ import bpy
 import texture_scenes as ts
 
 # the kinds test_converters_cycles renders (and make_converter_refs.py makes)
-KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes")
+KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps")
 SAMPLES = 64   # Cycles samples per reference (pixel-centre sampling, suns: no noise but the AA filter's)
 
 
@@ -110,6 +112,13 @@ def _planes(scene, kind, colour_of):
         ob = ts._grid(f"Plane{k}", 1, 1, 2.4, 4.0)
         ob.location = (x, 0.0, 0.0)
         ob.data.materials.append(mat)
+        if kind == "uv_maps":
+            # a second UV map, "Decals": the first rotated by 90 degrees and scaled 1.5
+            uv = ob.data.uv_layers["UVMap"].uv
+            decals = ob.data.uv_layers.new(name="Decals")
+            for i, item in enumerate(uv):
+                u, v = item.vector
+                decals.uv[i].vector = (1.5 * v, 1.5 * (1.0 - u))
     ts._floor_view(scene)
 
 
@@ -364,6 +373,46 @@ def _coords(nt, k):
     return _mix_node(nt, "RGBA", "ADD", 1.0, tex.outputs["Color"], (0.1, 0.1, 0.1, 1.0))
 
 
+def _uv_maps(nt, k):
+    """An image texture on a second UV map named through a UV Map node
+    (plane 0), and through Mapping of type Texture, Vector and Normal on the
+    UVs (plane 1), Linear with Mirror extension."""
+    image = bpy.data.images.get("Checker") or ts.checker_image("Checker", False)
+    if k == 0:
+        uvnode = nt.nodes.new("ShaderNodeUVMap")
+        uvnode.uv_map = "Decals"
+        tex = ts._image_node(nt, image, "Closest", "REPEAT")
+        nt.links.new(uvnode.outputs["UV"], tex.inputs["Vector"])
+        return tex.outputs["Color"]
+    coords = nt.nodes.new("ShaderNodeTexCoord")
+    vec = coords.outputs["UV"]
+    for kind, loc, rot, scale in (("TEXTURE", (0.2, -0.1, 0.0), (0.0, 0.0, 0.4), (0.6, 0.8, 1.0)),
+                                  ("VECTOR", None, (0.0, 0.0, -0.3), (1.4, 1.1, 1.0)),
+                                  ("NORMAL", None, (0.1, 0.0, 0.2), (1.0, 2.0, 1.0))):
+        mapping = nt.nodes.new("ShaderNodeMapping")
+        mapping.vector_type = kind
+        if loc is not None:
+            mapping.inputs["Location"].default_value = loc
+        mapping.inputs["Rotation"].default_value = rot
+        mapping.inputs["Scale"].default_value = scale
+        nt.links.new(vec, mapping.inputs["Vector"])
+        vec = mapping.outputs["Vector"]
+        if kind == "VECTOR":
+            # (Normal normalises: keep its input off the plane's z = 0)
+            add = nt.nodes.new("ShaderNodeVectorMath")
+            add.operation = "ADD"
+            add.inputs[1].default_value = (0.0, 0.0, 0.5)
+            nt.links.new(vec, add.inputs[0])
+            vec = add.outputs["Vector"]
+    scale = nt.nodes.new("ShaderNodeVectorMath")
+    scale.operation = "MULTIPLY"
+    scale.inputs[1].default_value = (2.5, 2.5, 1.0)
+    nt.links.new(vec, scale.inputs[0])
+    tex = ts._image_node(nt, image, "Linear", "MIRROR")
+    nt.links.new(scale.outputs["Vector"], tex.inputs["Vector"])
+    return tex.outputs["Color"]
+
+
 def _inner_group():
     """A group: Colour out = Hue/Saturation(Colour in, Saturation = 0.5 + Amount)."""
     group = bpy.data.node_groups.get("LC Inner")
@@ -439,7 +488,7 @@ CHAINS = {"hue_sat": _hue_sat, "math": _math_chain, "vector_math": _vector_math,
           "vector_math_more": _vector_math_more, "curves": _curves,
           "color_ops": _color_ops, "mix": _mix, "mix_more": _mix_more, "color_modes": _color_modes,
           "map_range": _map_range, "procedural": _procedural,
-          "coords": _coords, "group": _group}
+          "coords": _coords, "uv_maps": _uv_maps, "group": _group}
 
 
 def build_scene(kind: str):
