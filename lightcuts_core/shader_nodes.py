@@ -447,7 +447,10 @@ def resolve(bundle: Bundle, shading_normal: np.ndarray) -> Terms:
     t_fresnel = np.where(t_all > 0, np.clip(1 - bundle.t_free_w / np.maximum(t_all, 1e-30), 0, 1),
                          1).astype(np.float32)
     return Terms(
-        diffuse=np.clip(bundle.diffuse * cover, 0, 1).astype(np.float32),
+        # (not clipped to 1: Cycles renders a Diffuse BSDF's colour, its
+        # closure weight, and a Principled BSDF's diffuse lobe of its Base
+        # Color unclamped, so albedos above 1 add light)
+        diffuse=np.clip(bundle.diffuse * cover, 0, None).astype(np.float32),
         specular=specular,
         ggx=ggx,
         exponent=exponent,

@@ -40,6 +40,9 @@ one variant per plane:
   Generated coordinates (Extend);
 - ``uv_maps``: an image on a second UV map through a UV Map node; Mapping
   of type Texture, Vector and Normal into a Linear, Mirror lookup;
+- ``bright_albedo``: albedos above 1 (Bright/Contrast into a Diffuse BSDF,
+  Hue/Saturation Value 1.3 into a Principled Base Color), which Cycles
+  does not clamp;
 - ``group``: one node group (Hue/Saturation and Math inside, a colour and
   a float input) used twice per material with different inputs, and a
   nested group.
@@ -54,7 +57,7 @@ import bpy
 import texture_scenes as ts
 
 # the kinds test_converters_cycles renders (and make_converter_refs.py makes)
-KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps")
+KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo")
 SAMPLES = 64   # Cycles samples per reference (pixel-centre sampling, suns: no noise but the AA filter's)
 
 
@@ -108,7 +111,9 @@ def _planes(scene, kind, colour_of):
     colour_of(nt, k) (a socket)."""
     for k, x in enumerate((-1.3, 1.3)):
         mat, nt, bsdf = ts._node_material(f"{kind}{k}")
-        nt.links.new(colour_of(nt, k), bsdf.inputs["Color"])
+        colour = colour_of(nt, k)
+        colour, target = colour if isinstance(colour, tuple) else (colour, bsdf.inputs["Color"])
+        nt.links.new(colour, target)
         ob = ts._grid(f"Plane{k}", 1, 1, 2.4, 4.0)
         ob.location = (x, 0.0, 0.0)
         ob.data.materials.append(mat)
@@ -413,6 +418,30 @@ def _uv_maps(nt, k):
     return tex.outputs["Color"]
 
 
+def _bright_albedo(nt, k):
+    """Albedos above 1, which Cycles does not clamp (a Diffuse BSDF's colour
+    is its closure weight; a Principled BSDF's diffuse lobe takes its
+    unclamped Base Color): Bright/Contrast of contrast 0.4 into a Diffuse
+    BSDF (red up to 1.23, plane 0); Hue/Saturation Value 1.3 into a
+    Principled BSDF's Base Color (up to 1.24, plane 1)."""
+    colour = _uv_colour(nt)
+    if k == 0:
+        node = nt.nodes.new("ShaderNodeBrightContrast")
+        node.inputs["Bright"].default_value = 0.1
+        node.inputs["Contrast"].default_value = 0.4
+        nt.links.new(colour, node.inputs["Color"])
+        return node.outputs[0]
+    node = nt.nodes.new("ShaderNodeHueSaturation")
+    node.inputs["Value"].default_value = 1.3
+    nt.links.new(colour, node.inputs["Color"])
+    out = next(n for n in nt.nodes if n.bl_idname == "ShaderNodeOutputMaterial")
+    principled = nt.nodes.new("ShaderNodeBsdfPrincipled")
+    principled.inputs["Roughness"].default_value = 1.0
+    principled.inputs["Specular IOR Level"].default_value = 0.0      # (a diffuse base only)
+    nt.links.new(principled.outputs[0], out.inputs["Surface"])
+    return node.outputs[0], principled.inputs["Base Color"]
+
+
 def _inner_group():
     """A group: Colour out = Hue/Saturation(Colour in, Saturation = 0.5 + Amount)."""
     group = bpy.data.node_groups.get("LC Inner")
@@ -488,7 +517,7 @@ CHAINS = {"hue_sat": _hue_sat, "math": _math_chain, "vector_math": _vector_math,
           "vector_math_more": _vector_math_more, "curves": _curves,
           "color_ops": _color_ops, "mix": _mix, "mix_more": _mix_more, "color_modes": _color_modes,
           "map_range": _map_range, "procedural": _procedural,
-          "coords": _coords, "uv_maps": _uv_maps, "group": _group}
+          "coords": _coords, "uv_maps": _uv_maps, "bright_albedo": _bright_albedo, "group": _group}
 
 
 def build_scene(kind: str):
