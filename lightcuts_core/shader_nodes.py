@@ -615,7 +615,8 @@ def _math_fn(op, a, b, c):
         if op == "LESS_THAN": return (a < b).astype(float)
         if op == "GREATER_THAN": return (a > b).astype(float)
         if op == "SIGN": return np.sign(a)
-        if op == "COMPARE": return (np.abs(a - b) <= np.maximum(c, 1e-5)).astype(float)
+        # Cycles svm_math: (a == b) || |a - b| <= max(c, FLT_EPSILON)
+        if op == "COMPARE": return ((a == b) | (np.abs(a - b) <= np.maximum(c, FLT_EPSILON))).astype(float)
         if op == "ROUND": return np.floor(a + 0.5)
         if op == "FLOOR": return np.floor(a)
         if op == "CEIL": return np.ceil(a)
@@ -650,6 +651,8 @@ def _math_fn(op, a, b, c):
             return np.maximum(a, b) + h ** 3 * c / 6
     raise ValueError(f"math: operation {op} is not supported")
 
+
+FLT_EPSILON = float(np.finfo(np.float32).eps)     # C's FLT_EPSILON, Cycles' Compare floor
 
 MATH_OPERATIONS = frozenset(
     "ADD SUBTRACT MULTIPLY DIVIDE MULTIPLY_ADD POWER LOGARITHM SQRT INVERSE_SQRT ABSOLUTE EXPONENT "
@@ -823,7 +826,9 @@ def _gamma(ctx, args, p):
     c = _v(args[0], ctx.n)
     g = _f(args[1], ctx.n)[:, None]
     with np.errstate(all="ignore"):
-        return np.where(c > 0, np.power(np.maximum(c, 1e-30), g), c).astype(np.float32),
+        # Cycles svm_math_gamma_color: gamma 0 is white; else c^gamma where c > 0
+        out = np.where(c > 0, np.power(np.maximum(c, 1e-30), g), c)
+        return np.where(g == 0, 1.0, out).astype(np.float32),
 
 
 @_op("bright_contrast", 1)

@@ -43,6 +43,8 @@ one variant per plane:
 - ``bright_albedo``: albedos above 1 (Bright/Contrast into a Diffuse BSDF,
   Hue/Saturation Value 1.3 into a Principled Base Color), which Cycles
   does not clamp;
+- ``math_edges``: Gamma 0 on a colour with a zero channel; Compare of
+  values 5e-6 apart with Epsilon 0;
 - ``group``: one node group (Hue/Saturation and Math inside, a colour and
   a float input) used twice per material with different inputs, and a
   nested group.
@@ -57,7 +59,7 @@ import bpy
 import texture_scenes as ts
 
 # the kinds test_converters_cycles renders (and make_converter_refs.py makes)
-KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo")
+KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges")
 SAMPLES = 64   # Cycles samples per reference (pixel-centre sampling, suns: no noise but the AA filter's)
 
 
@@ -442,6 +444,21 @@ def _bright_albedo(nt, k):
     return node.outputs[0], principled.inputs["Base Color"]
 
 
+def _math_edges(nt, k):
+    """Gamma 0 (Cycles: white, whatever the colour; plane 0, a colour with a
+    zero channel) and Compare of two values 5e-6 apart with Epsilon 0
+    (Cycles: |a - b| <= max(epsilon, FLT_EPSILON), so unequal; plane 1)."""
+    u, v = _uv(nt)
+    if k == 0:
+        gamma = nt.nodes.new("ShaderNodeGamma")
+        gamma.inputs["Gamma"].default_value = 0.0
+        nt.links.new(_rgb(nt, u, 0.0, 0.5), gamma.inputs["Color"])
+        # (white x 0.6: below 1)
+        return _mix_node(nt, "RGBA", "MULTIPLY", 1.0, gamma.outputs[0], (0.6, 0.5, 0.4, 1.0))
+    same = _math(nt, "COMPARE", u, _math(nt, "ADD", u, 5e-6), 0.0)
+    return _rgb(nt, _lin(nt, same, 0.6, 0.2), _lin(nt, v, 0.5, 0.2), 0.4)
+
+
 def _inner_group():
     """A group: Colour out = Hue/Saturation(Colour in, Saturation = 0.5 + Amount)."""
     group = bpy.data.node_groups.get("LC Inner")
@@ -517,7 +534,8 @@ CHAINS = {"hue_sat": _hue_sat, "math": _math_chain, "vector_math": _vector_math,
           "vector_math_more": _vector_math_more, "curves": _curves,
           "color_ops": _color_ops, "mix": _mix, "mix_more": _mix_more, "color_modes": _color_modes,
           "map_range": _map_range, "procedural": _procedural,
-          "coords": _coords, "uv_maps": _uv_maps, "bright_albedo": _bright_albedo, "group": _group}
+          "coords": _coords, "uv_maps": _uv_maps, "bright_albedo": _bright_albedo,
+          "math_edges": _math_edges, "group": _group}
 
 
 def build_scene(kind: str):
