@@ -32,7 +32,10 @@ of every benchmark scene. Here the frame decides:
    missing cell (a cell's saving grows with its points: conference.blend
    at 640x480). The probe covers PROBE_CELLS_FACTOR times the pilot's
    cells (the next cells of the same draw), so that its prediction
-   depends less on which 8 cells the pilot drew.
+   depends less on which 8 cells the pilot drew. It stops too, before its
+   build, when fewer than PILOT_MIN_INTERIOR_BLOCKS of its cut blocks lie
+   whole in its cells (frames whose blocks are as large as the cells: the
+   saving, measured on those blocks only, would rest on 0-5 of them).
    The cached figures hold for frames of at most as many shading points
    as the pilot's frame (PilotFigures.frame_points): a larger frame (the
    final render after a low-resolution preview, whose pilot of 54-256
@@ -141,6 +144,18 @@ PILOT_DENSE_POINTS = 250
 PROBE_TOP_DEPTH = 3
 PROBE_MIN_NODE_RAYS = 2
 PROBE_MIN_MARKABLE = 0.17
+# The saving is measured on the pilot's interior cut blocks only (a
+# block's cut changes only where every one of its points lies in a built
+# cell). In a frame whose cut blocks are as large as its cells or larger
+# (the partition room at 64x48 and 96x72: 7-16 points per cell, blocks of
+# 16 points), few of the pilot's blocks are interior: 0-5, where at
+# 320x240 28-79 are. A saving counted on fewer blocks than the pilot's own
+# smallest sample of cells (PILOT_MIN_CELLS) is no figure to extrapolate
+# to every cell (96x72, draws 1 and 7: 2 and 1 blocks, 473 and 926 rays
+# per point measured, 199 and 321 cells built, x1.47 and x1.67 of plain;
+# at 64x48 every draw built its 27-42 pilot cells for no saving, x1.13-1.73
+# of a 0.3 CPU s render): the pilot then stops before its build.
+PILOT_MIN_INTERIOR_BLOCKS = PILOT_MIN_CELLS
 MAX_BATCHES = 3             # builds per render (the cost is re-counted on each)
 # What one cut node of the plain refinement costs, in shadow rays of the
 # grid's build: the pilots of the partition room, the 4,000-light room and
@@ -700,8 +715,6 @@ def _pilot(scene, forest, tracer, points, geometry, cells, per_cell, shade, canc
         # less than its build)
         return (PilotFigures(probe, float("inf"), 0.0, int(index.size), int(pick.size),
                              time.process_time() - c0, len(points.position)), None, pick, None)
-    grid = VisibilityGrid.build(scene, forest, tracer, cancel=cancel, cells=pick)
-    cost = grid.stats["rays"] / max(pick.size, 1)       # shadow rays per built cell
     # The pilot's blocks, whole: every point of the frame in a block that
     # holds a pilot cell's point (with block cuts a block's points share a
     # cut; a block reaching other cells is "interior" when it does not).
@@ -715,6 +728,13 @@ def _pilot(scene, forest, tracer, points, geometry, cells, per_cell, shade, canc
     cut_keys, cut_inverse = np.unique(cut_block, return_inverse=True)
     interior = (np.bincount(cut_inverse, weights=~np.isin(point_cell, pick),
                             minlength=cut_keys.size) == 0)[cut_inverse]
+    # (too few interior blocks to measure a saving on: no build, as below
+    # PILOT_MIN_INTERIOR_BLOCKS; they are known before the build)
+    if int(np.unique(cut_block[interior]).size) < PILOT_MIN_INTERIOR_BLOCKS:
+        return (PilotFigures(probe, float("inf"), 0.0, int(index.size), int(pick.size),
+                             time.process_time() - c0, len(points.position)), None, pick, None)
+    grid = VisibilityGrid.build(scene, forest, tracer, cancel=cancel, cells=pick)
+    cost = grid.stats["rays"] / max(pick.size, 1)       # shadow rays per built cell
     # Shaded with the grid in two calls, by whole blocks: the blocks with
     # a point in a marked cell (a cell holding a mark), and the others
     # (nothing is invisible from them: their cuts are plain Lightcuts').

@@ -54,6 +54,12 @@ def _render(make, kw, tmp_path):
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_batches_of_tiles_give_the_image_of_one_batch(case, tmp_path, monkeypatch):
     make, kw = CASES[case]
+    if case == "adaptive grid":
+        # (at 40x30 the pilot's cut blocks are larger than its cells: it
+        # would stop before its build, too few interior blocks, and the
+        # case would render without a grid)
+        from lightcuts_core import visgrid_frame
+        monkeypatch.setattr(visgrid_frame, "PILOT_MIN_INTERIOR_BLOCKS", 0)
     one = _render(make, kw, tmp_path / "one")
     # (8x8 tiles, 1 to 4 samples per pixel: about 3 tiles per batch)
     monkeypatch.setattr(render_module, "CAMERA_BATCH_SAMPLES", 200)
@@ -70,6 +76,8 @@ def test_batches_of_tiles_give_the_image_of_one_batch(case, tmp_path, monkeypatc
             np.testing.assert_array_equal(getattr(one.aovs, name), getattr(batched.aovs, name), err_msg=name)
     if case.startswith("mirror"):
         assert one.stats.secondary_points > 0
+    if case == "adaptive grid":
+        assert one.stats.visibility_grid and one.stats.visibility_frame.cells_built > 0
 
 
 def test_tile_batches_are_runs_of_whole_tiles():
@@ -92,6 +100,12 @@ def test_cuts_per_point_in_chunks_give_the_image_of_one_call(case, tmp_path, mon
     those of one call over the tile."""
     from lightcuts_core import refiners
     make, kw = CASES[case]
+    if case == "adaptive grid":
+        # (at 40x30 the pilot's cut blocks are larger than its cells: it
+        # would stop before its build, too few interior blocks, and the
+        # case would render without a grid)
+        from lightcuts_core import visgrid_frame
+        monkeypatch.setattr(visgrid_frame, "PILOT_MIN_INTERIOR_BLOCKS", 0)
     one = _render(make, kw, tmp_path / "one")
     monkeypatch.setattr(refiners, "POINT_CHUNK", 7)
     chunked = _render(make, kw, tmp_path / "chunked")

@@ -275,7 +275,11 @@ def test_the_pilots_points_are_shaded_once(tmp_path, monkeypatch, block_cuts, ch
     renderer.close()
 
 
-def test_cancel_during_the_pilot_gives_an_empty_image(tmp_path):
+def test_cancel_during_the_pilot_gives_an_empty_image(tmp_path, monkeypatch):
+    from lightcuts_core import visgrid_frame
+    # (at 64x48 the pilot would stop before its build, too few interior
+    # blocks: the second check, the build's, would be the tiles')
+    monkeypatch.setattr(visgrid_frame, "PILOT_MIN_INTERIOR_BLOCKS", 0)
     scene = testscenes.partition_room(500, 64, 48)
     renderer = Renderer(scene, threads=1)
     calls = []
@@ -556,3 +560,33 @@ def test_the_probe_aims_at_the_soft_falloff_disk_as_the_grid_does():
     axis /= np.linalg.norm(axis, axis=1)[:, None]
     on_disk = (np.abs(np.einsum("ij,ij->i", end - c, axis)) < 1e-4) & (np.linalg.norm(end - c, axis=1) < r)
     assert on_disk.sum() > 100, int(on_disk.sum())
+
+
+def test_few_interior_blocks_build_no_pilot_cells(tmp_path, monkeypatch):
+    """The partition room at 64x48 and 96x72 (7-16 shading points per cell,
+    cut blocks of 16 points): fewer than PILOT_MIN_INTERIOR_BLOCKS of the
+    pilot's cut blocks lie whole in its cells, the only blocks its saving
+    is measured on. The pilot builds nothing although the probe sees the
+    partitions block (before: 27-42 pilot cells at 64x48 for no saving;
+    at 96x72 draws 1 and 7, 216 and 339 cells from a saving counted on 2
+    and 1 blocks, x1.47 and x1.67 of plain). With the gate off the same
+    draws build (the control)."""
+    from lightcuts_core import visgrid_frame
+
+    def cold(scene, folder, seed):
+        renderer = Renderer(scene, threads=1)
+        try:
+            res = renderer.render(RenderSettings(threads=1, visibility_cache_dir=str(folder), seed=seed))
+        finally:
+            renderer.close()
+        return res.stats.visibility_frame
+
+    for (w, h), seed in (((64, 48), 0), ((96, 72), 1), ((96, 72), 7)):
+        scene = testscenes.partition_room(2000, w, h)
+        frame = cold(scene, tmp_path / f"{w}-{seed}", seed)
+        assert frame.pilot.blocked_fraction > 0.3 > visgrid_frame.PROBE_MIN_BLOCKED      # (the probe went on)
+        assert frame.cells_built == 0 and frame.cells_in_grid == 0 and frame.points_reused == 0, frame
+        assert frame.pilot.saving == 0 and not np.isfinite(frame.pilot.cost)
+    monkeypatch.setattr(visgrid_frame, "PILOT_MIN_INTERIOR_BLOCKS", 0)
+    frame = cold(scene, tmp_path / "gate-off", 7)
+    assert frame.cells_built > frame.pilot.cells > 0, frame

@@ -140,11 +140,16 @@ def card_room():
 
 
 @pytest.mark.parametrize("adaptive", [False, True], ids=["whole grid", "adaptive"])
-def test_render_through_an_alpha_card_against_the_reference(tmp_path, card_room, adaptive):
+def test_render_through_an_alpha_card_against_the_reference(tmp_path, card_room, adaptive, monkeypatch):
     """The camera looks through the alpha card into the middle section; the
     far section is behind an opaque partition. With the grid (no warning,
     it is used) the error against the exact reference is plain Lightcuts'
     (the same settings without the grid), and the cut falls."""
+    from lightcuts_core import visgrid_frame
+    # (at 96x72 the adaptive pilot finds too few of its cut blocks whole in
+    # its cells and stops before its build: the gate off, so that the grid
+    # this test is about is built)
+    monkeypatch.setattr(visgrid_frame, "PILOT_MIN_INTERIOR_BLOCKS", 0)
     renderer, ref, plain = card_room
     grid = renderer.render(RenderSettings(error=0.005, threads=2, visibility_cache_dir=str(tmp_path),
                                           visibility_grid_adaptive=adaptive))

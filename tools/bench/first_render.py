@@ -32,7 +32,10 @@ add-on at 320x240: the world as 4,096 directional lights; needs the bpy
 module), ``conference-blend`` (blend_scenes/conference.blend through the
 add-on at 640x480), and the bench_extensions scenes at 320x240
 (``conference``: the OBJ room with 4,000 lights, ``partitions``, ``room``,
-``area``, ``cornell``). The machine's load average is printed first;
+``area``, ``cornell``); ``interior`` and ``showcase`` (blend_scenes/, 320x240 and
+320x180), ``conference-640`` (the OBJ room at 640x480) and
+``partitions-WxH`` (the partition room at 64x48, 96x72, 160x120: frames
+of few points per grid cell). The machine's load average is printed first;
 compare ratios within one run. ``--seeds``: every row of a scene again
 with each render seed (``RenderSettings.seed``: the adaptive grid's pilot
 draws its cells with it; the plain row too, for its ratios), printed as
@@ -85,11 +88,17 @@ def _conference_obj(width, height):
 SCENES = {
     "cube": lambda: _blender_scene(None, 320, 240),
     "conference-blend": lambda: _blender_scene(os.path.join(ROOT, "blend_scenes", "conference.blend"), 640, 480),
+    "interior": lambda: _blender_scene(os.path.join(ROOT, "blend_scenes", "interior.blend"), 320, 240),
+    "showcase": lambda: _blender_scene(os.path.join(ROOT, "blend_scenes", "showcase.blend"), 320, 180),
     "conference": lambda: _conference_obj(320, 240),
+    "conference-640": lambda: _conference_obj(640, 480),
     "partitions": lambda: testscenes.partition_room(2000, 320, 240),
     "room": lambda: testscenes.room_with_point_lights(4000, 320, 240),
     "area": lambda: testscenes.room_with_area_lights(4000, 320, 240),
     "cornell": lambda: testscenes.cornell_box(width=320, height=240),
+    "partitions-64x48": lambda: testscenes.partition_room(2000, 64, 48),
+    "partitions-96x72": lambda: testscenes.partition_room(2000, 96, 72),
+    "partitions-160x120": lambda: testscenes.partition_room(2000, 160, 120),
 }
 
 def edited(scene):

@@ -66,7 +66,7 @@ def _decision(scene, seed):
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m tools.bench.visgrid_probe", description=__doc__.split("\n")[0])
-    parser.add_argument("--scenes", nargs="+", default=["conference", "partitions", "room", "area"],
+    parser.add_argument("--scenes", nargs="*", default=["conference", "partitions", "room", "area"],
                         choices=list(SCENES))
     parser.add_argument("--seeds", type=int, nargs="+", default=list(range(8)))
     parser.add_argument("--partition-sizes", nargs="*", default=[], metavar="WxH")
