@@ -142,7 +142,7 @@ def _corner_values(attr, corner_vert, loop_start, loop_total, n_loop) -> np.ndar
     return values
 
 
-def _read_attributes(mesh, names, corner_vert, loop_start, loop_total, positions):
+def _read_attributes(mesh, names, corner_vert, loop_start, loop_total, positions, corner_normals=None):
     """{name: (L,C) float32} of the requested per-corner attributes
     (nodes.py's names) and the names the mesh lacks."""
     out, missing = {}, []
@@ -199,6 +199,8 @@ def _read_attributes(mesh, names, corner_vert, loop_start, loop_total, positions
                 value = _corner_values(attr, corner_vert, loop_start, loop_total, n_loop)
         elif name == "object":
             value = positions[corner_vert]
+        elif name == "object_normal" and corner_normals is not None:
+            value = corner_normals            # (object space: Texture Coordinate > Normal)
         elif name == "generated":
             # Cycles: generated = (co - texspace_location) / (2 texspace_size) + 0.5
             loc = np.array(mesh.texspace_location, np.float32)
@@ -250,7 +252,8 @@ def read_raw(mesh, attribute_names=()) -> RawMesh | None:
     positions = positions.reshape(-1, 3)
     extra, missing = ({}, [])
     if attribute_names:
-        extra, missing = _read_attributes(mesh, attribute_names, corner_vert, loop_start, loop_total, positions)
+        extra, missing = _read_attributes(mesh, attribute_names, corner_vert, loop_start, loop_total, positions,
+                                          corner_normals.reshape(-1, 3))
     return RawMesh(positions, corner_vert, corner_normals.reshape(-1, 3),
                    loop_start, loop_total, face_slot, ngon_loops, ngon_poly, extra, missing)
 

@@ -7,7 +7,7 @@ nodes (vectorised in the core, Cycles' semantics):
 
 - shaders: Principled, Diffuse, Glossy (Blender 5.0's ShaderNodeBsdfAnisotropic),
   Metallic, Emission, Transparent, Glass, Refraction, Mix Shader, Add Shader;
-- inputs: Texture Coordinate (UV, Generated, Object, Normal), UV Map,
+- inputs: Texture Coordinate (UV, Generated, Object, Normal in object space), UV Map,
   Color Attribute, Attribute (geometry: a UV map or colour attribute by
   name), Geometry (Position, Normal, True Normal, Incoming), Value, RGB;
 - textures: Image Texture (flat projection; Linear/Closest; Repeat,
@@ -32,7 +32,8 @@ luminance, vector -> float the mean, float -> vector/colour repeats it.
 Attribute names: "uv:NAME" (a UV map; "uv:" = each mesh's active render
 UV map), "color:NAME" ("color:" = the active render colour attribute),
 "tangent:NAME" (Blender's MikkTSpace tangents of that UV map),
-"generated", "object"; mesh.py reads the ones the programs ask for.
+"generated", "object", "object_normal" (the corners' object-space
+normals); mesh.py reads the ones the programs ask for.
 """
 
 from __future__ import annotations
@@ -554,8 +555,10 @@ class ProgramBuilder:
         if attr is not None:
             return self.attribute(attr)
         if name == "Normal":
-            self.problems.append(f"'Normal' of {node.name} is given in world space (Cycles: object space)")
-            return self.emit("geometry", [], {"which": "normal"}, varying=True)
+            # Cycles: the shading normal in object space (the corners' object-space
+            # normals interpolated, normalised: the inverse transpose is linear)
+            reg = self.attribute("object_normal")
+            return self.emit("vector_math", [reg, None, None, None], {"operation": "NORMALIZE"})
         return self._unsupported(node, feeds, f"output '{name}'")
 
     def _n_ShaderNodeUVMap(self, node, sock, name, feeds):

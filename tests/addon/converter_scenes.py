@@ -45,6 +45,8 @@ one variant per plane:
   does not clamp;
 - ``math_edges``: Gamma 0 on a colour with a zero channel; Compare of
   values 5e-6 apart with Epsilon 0;
+- ``normal_coords``: Texture Coordinate > Normal (object space) as a colour
+  on bent, tilted, smooth-shaded planes;
 - ``group``: one node group (Hue/Saturation and Math inside, a colour and
   a float input) used twice per material with different inputs, and a
   nested group.
@@ -55,11 +57,12 @@ from __future__ import annotations
 import math
 
 import bpy
+import numpy as np
 
 import texture_scenes as ts
 
 # the kinds test_converters_cycles renders (and make_converter_refs.py makes)
-KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges")
+KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords")
 SAMPLES = 64   # Cycles samples per reference (pixel-centre sampling, suns: no noise but the AA filter's)
 
 
@@ -116,9 +119,11 @@ def _planes(scene, kind, colour_of):
         colour = colour_of(nt, k)
         colour, target = colour if isinstance(colour, tuple) else (colour, bsdf.inputs["Color"])
         nt.links.new(colour, target)
-        ob = ts._grid(f"Plane{k}", 1, 1, 2.4, 4.0)
+        ob = ts._grid(f"Plane{k}", *((12, 12) if kind == "normal_coords" else (1, 1)), 2.4, 4.0)
         ob.location = (x, 0.0, 0.0)
         ob.data.materials.append(mat)
+        if kind == "normal_coords":
+            _bend(ob, k)
         if kind == "uv_maps":
             # a second UV map, "Decals": the first rotated by 90 degrees and scaled 1.5
             uv = ob.data.uv_layers["UVMap"].uv
@@ -459,6 +464,30 @@ def _math_edges(nt, k):
     return _rgb(nt, _lin(nt, same, 0.6, 0.2), _lin(nt, v, 0.5, 0.2), 0.4)
 
 
+def _normal_coords(nt, k):
+    """Texture Coordinate > Normal (Cycles: the shading normal in object
+    space) as a colour, 0.5 + 0.4 n, on bent, tilted, smooth-shaded planes
+    (_planes)."""
+    coords = nt.nodes.new("ShaderNodeTexCoord")
+    sep = nt.nodes.new("ShaderNodeSeparateXYZ")
+    nt.links.new(coords.outputs["Normal"], sep.inputs[0])
+    return _rgb(nt, *(_lin(nt, sep.outputs[c], 0.4, 0.5) for c in "XYZ"))
+
+
+def _bend(ob, k):
+    """A 12 x 12 grid bent into a wave (smooth shaded) and tilted: its
+    object-space normals vary and differ from the world-space ones."""
+    me = ob.data
+    co = np.empty(len(me.vertices) * 3, np.float32)
+    me.vertices.foreach_get("co", co)
+    co = co.reshape(-1, 3)
+    co[:, 2] = 0.25 * np.sin(2.2 * co[:, 0] + 1.3 * co[:, 1] + k)
+    me.vertices.foreach_set("co", co.ravel())
+    me.shade_smooth()
+    me.update()
+    ob.rotation_euler = ((math.radians(25), 0.0, 0.0), (0.0, math.radians(-20), math.radians(35)))[k]
+
+
 def _inner_group():
     """A group: Colour out = Hue/Saturation(Colour in, Saturation = 0.5 + Amount)."""
     group = bpy.data.node_groups.get("LC Inner")
@@ -535,7 +564,7 @@ CHAINS = {"hue_sat": _hue_sat, "math": _math_chain, "vector_math": _vector_math,
           "color_ops": _color_ops, "mix": _mix, "mix_more": _mix_more, "color_modes": _color_modes,
           "map_range": _map_range, "procedural": _procedural,
           "coords": _coords, "uv_maps": _uv_maps, "bright_albedo": _bright_albedo,
-          "math_edges": _math_edges, "group": _group}
+          "math_edges": _math_edges, "normal_coords": _normal_coords, "group": _group}
 
 
 def build_scene(kind: str):
