@@ -257,6 +257,15 @@ def _menu(self, context):
 
 
 _IN_PRE = [False]
+# the pre-render bake's warnings, scene name -> messages, until the render
+# reports them (take_warnings: engine.py)
+_PENDING: dict = {}
+
+
+def take_warnings(scene) -> list:
+    """The warnings of the bake that ran before this render of ``scene``
+    (render_init), once."""
+    return _PENDING.pop(scene.name, []) if scene is not None else []
 
 
 @bpy.app.handlers.persistent
@@ -270,7 +279,7 @@ def render_init(scene, *args):
         return  # a material / world preview (its own scene): nothing is baked for it
     _IN_PRE[0] = True
     try:
-        bake_procedurals(scene)
+        _PENDING[scene.name] = bake_procedurals(scene)[1]
     finally:
         _IN_PRE[0] = False
 

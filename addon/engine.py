@@ -258,6 +258,10 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
             return self._fail(f"Scene export failed: {type(exc).__name__}: {exc}")
         for message in export_warnings:
             self._report('WARNING', message)
+        if not self.is_preview:
+            from .bake import take_warnings      # (the pre-render bake's: what it could not bake and why)
+            for message in take_warnings(scene):
+                self._report('WARNING', message)
         lc_scene = exported.scene
         LAST_RENDER["scene"] = lc_scene
         LAST_RENDER["motion"] = motion

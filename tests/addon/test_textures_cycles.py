@@ -175,6 +175,9 @@ def test_noise_texture_that_cannot_be_baked_is_named(case, addon, tmp_path):
     warnings = [m for level, m in record.get("reports", []) if level == 'WARNING']
     named = [w for w in warnings if "'Noisy'" in w and "Noise Texture" in w and "'Color' of Diffuse BSDF" in w]
     assert len(named) == 1, warnings
+    # and the pre-render bake's reason (render_init) is in the render's report
+    why = "has no UV map" if case == "no_uv" else "used by 2 objects"
+    assert [w for w in warnings if "'Noisy'" in w and why in w and "not baked" in w], warnings
     assert not [im for im in bpy.data.images if im.name.startswith("LC bake ") and im.get("lightcuts_valid", False)]
     lc = record["scene"]
     noisy = lc.mat_names.index("Noisy")
