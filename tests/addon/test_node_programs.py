@@ -33,14 +33,21 @@ def _convert(mat):
 UNSUPPORTED = ['ShaderNodeTexVoronoi', 'ShaderNodeTexWave', 'ShaderNodeTexBrick', 'ShaderNodeTexMagic',
                'ShaderNodeTexNoise', 'ShaderNodeTexWhiteNoise', 'ShaderNodeAmbientOcclusion',
                'ShaderNodeLayerWeight', 'ShaderNodeFresnel', 'ShaderNodeObjectInfo', 'ShaderNodeLightPath',
-               'ShaderNodeBlackbody', 'ShaderNodeWavelength', 'ShaderNodeTexSky']
+               'ShaderNodeBlackbody', 'ShaderNodeWavelength', 'ShaderNodeTexSky',
+               # (named by the same path; a test each since the issue 13 audit)
+               'ShaderNodeTexGabor', 'ShaderNodeTexEnvironment', 'ShaderNodeTexIES', 'ShaderNodeBevel',
+               'ShaderNodeCameraData', 'ShaderNodeTangent', 'ShaderNodeWireframe', 'ShaderNodeVectorRotate',
+               'ShaderNodeVectorTransform', 'ShaderNodeVectorCurve', 'ShaderNodeFloatCurve', 'ShaderNodeNormal',
+               'ShaderNodeHairInfo', 'ShaderNodePointInfo', 'ShaderNodeParticleInfo', 'ShaderNodeLightFalloff',
+               'ShaderNodeVolumeInfo']
 
 
 @pytest.mark.parametrize("kind", UNSUPPORTED)
 def test_unsupported_node_is_named(addon, kind):
     mat, nt, bsdf = _material(f"Uses{kind}")
     node = nt.nodes.new(kind)
-    out = next(o for o in node.outputs if o.type in ('RGBA', 'VALUE'))
+    out = next((o for o in node.outputs if o.type in ('RGBA', 'VALUE')),
+               next((o for o in node.outputs if o.type == 'VECTOR'), None))
     nt.links.new(out, bsdf.inputs["Color"])
     info, warnings = _convert(mat)
     assert any(f"'{mat.name}'" in w and node.name in w and kind in w and "Color" in w
