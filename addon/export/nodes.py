@@ -15,7 +15,7 @@ nodes (vectorised in the core, Cycles' semantics):
   their files or packed data, TextureTable.tiles), Checker, Gradient;
 - converters and colour: Mapping, Math, Vector Math, Mix (float, vector,
   colour with the common blend modes), Color Ramp, RGB Curves,
-  Separate/Combine XYZ and Color (RGB mode), Invert, Hue/Saturation/Value,
+  Separate/Combine XYZ and Color (RGB, HSV, HSL), RGB to BW, Invert, Hue/Saturation/Value,
   Bright/Contrast, Gamma, Clamp, Map Range (linear), Normal Map (tangent
   space), Bump, Reroute;
 - node groups, flattened as Cycles does (``_source``: into a Group node's
@@ -755,6 +755,10 @@ class ProgramBuilder:
         if node.mode != 'RGB':       # (HSV, HSL: Cycles' hsv_to_rgb / hsl_to_rgb)
             reg = self.emit("color_mode", [reg], {"mode": node.mode, "to_rgb": True})
         return reg
+
+    def _n_ShaderNodeRGBToBW(self, node, sock, name, feeds):
+        # Cycles NODE_CONVERT_CF: the colour's luminance (linear_rgb_to_gray)
+        return self.emit("to_float", [self.input(node, "Color", 'vector')], {"mode": "color"})
 
     def _n_ShaderNodeInvert(self, node, sock, name, feeds):
         return self.emit("invert", [self.input(node, "Fac", 'float'), self.input(node, "Color", 'vector')])

@@ -47,6 +47,7 @@ one variant per plane:
   values 5e-6 apart with Epsilon 0;
 - ``normal_coords``: Texture Coordinate > Normal (object space) as a colour
   on bent, tilted, smooth-shaded planes;
+- ``rgb_to_bw``: RGB to BW of a varying colour;
 - ``group``: one node group (Hue/Saturation and Math inside, a colour and
   a float input) used twice per material with different inputs, and a
   nested group.
@@ -62,7 +63,7 @@ import numpy as np
 import texture_scenes as ts
 
 # the kinds test_converters_cycles renders (and make_converter_refs.py makes)
-KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords")
+KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw")
 SAMPLES = 64   # Cycles samples per reference (pixel-centre sampling, suns: no noise but the AA filter's)
 
 
@@ -239,6 +240,18 @@ def _curves(nt, k):
     nt.links.new(colour, node.inputs["Color"])
     # (scaled below 1: the engine clamps albedos to 1, Cycles does not: docs/ACCURACY.md)
     return _mix_node(nt, "RGBA", "MULTIPLY", 1.0, node.outputs[0], (0.65, 0.65, 0.65, 1.0))
+
+
+def _rgb_to_bw(nt, k):
+    """RGB to BW (the colour's luminance) of a varying colour, into red (plane
+    0) and into a grey (plane 1)."""
+    colour = _uv_colour(nt)
+    node = nt.nodes.new("ShaderNodeRGBToBW")
+    nt.links.new(colour, node.inputs["Color"])
+    u, v = _uv(nt)
+    if k == 0:
+        return _rgb(nt, node.outputs[0], _lin(nt, v, 0.4, 0.2), 0.3)
+    return node.outputs[0]
 
 
 def _color_ops(nt, k):
@@ -564,7 +577,8 @@ CHAINS = {"hue_sat": _hue_sat, "math": _math_chain, "vector_math": _vector_math,
           "color_ops": _color_ops, "mix": _mix, "mix_more": _mix_more, "color_modes": _color_modes,
           "map_range": _map_range, "procedural": _procedural,
           "coords": _coords, "uv_maps": _uv_maps, "bright_albedo": _bright_albedo,
-          "math_edges": _math_edges, "normal_coords": _normal_coords, "group": _group}
+          "math_edges": _math_edges, "normal_coords": _normal_coords, "rgb_to_bw": _rgb_to_bw,
+          "group": _group}
 
 
 def build_scene(kind: str):
