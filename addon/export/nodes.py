@@ -14,7 +14,7 @@ nodes (vectorised in the core, Cycles' semantics):
   Extend, Clip, Mirror; sRGB / Non-Color / linear; UDIM tiles read from
   their files or packed data, TextureTable.tiles), Checker, Gradient;
 - converters and colour: Mapping, Math, Vector Math, Mix (float, vector,
-  colour with the common blend modes), Color Ramp, RGB Curves,
+  colour with every blend mode), Color Ramp, RGB Curves, Float Curve, Vector Curves,
   Separate/Combine XYZ and Color (RGB, HSV, HSL), RGB to BW, Invert, Hue/Saturation/Value,
   Bright/Contrast, Gamma, Clamp, Map Range (linear), Normal Map (tangent
   space), Bump, Reroute;
@@ -734,6 +734,29 @@ class ProgramBuilder:
         return self.emit("table", [self.input(node, "Fac", 'float'), self.input(node, "Color", 'vector')],
                          {"table": table, "mode": "curves", "interpolate": True, "range": [lo, hi],
                           "extrapolate": mapping.extend == 'EXTRAPOLATED'})
+
+    def _curve_table(self, node, n_curves, fac_key, value_key, want):
+        """Float Curve (one curve) or Vector Curves (X, Y, Z): as RGB Curves
+        (Cycles: curvemapping_float_to_array / curvemapping_color_to_array
+        without a combined curve over the end points' x range, svm_node_curve /
+        svm_node_vector_curves: out = (1 - fac) in + fac curve(in), the end
+        segments extrapolated when Extend is Extrapolated)."""
+        mapping = node.mapping
+        mapping.initialize()
+        curves = mapping.curves
+        lo = min(float(c.points[0].location[0]) for c in curves[:n_curves])
+        hi = max(float(c.points[-1].location[0]) for c in curves[:n_curves])
+        xs = lo + (hi - lo) * np.arange(LUT_SIZE + 1) / LUT_SIZE
+        table = [[mapping.evaluate(curves[min(c, n_curves - 1)], float(x)) for c in range(3)] for x in xs]
+        return self.emit("table", [self.input(node, fac_key, 'float'), self.input(node, value_key, want)],
+                         {"table": table, "mode": "curves", "interpolate": True, "range": [lo, hi],
+                          "extrapolate": mapping.extend == 'EXTRAPOLATED'})
+
+    def _n_ShaderNodeFloatCurve(self, node, sock, name, feeds):
+        return self.emit("channel", [self._curve_table(node, 1, "Factor", "Value", 'float')], {"index": 0})
+
+    def _n_ShaderNodeVectorCurve(self, node, sock, name, feeds):
+        return self._curve_table(node, 3, "Fac", "Vector", 'vector')
 
     def _n_ShaderNodeSeparateXYZ(self, node, sock, name, feeds):
         reg = self.emit("separate", [self.input(node, 0, 'vector')])

@@ -48,6 +48,8 @@ one variant per plane:
 - ``normal_coords``: Texture Coordinate > Normal (object space) as a colour
   on bent, tilted, smooth-shaded planes;
 - ``rgb_to_bw``: RGB to BW of a varying colour;
+- ``float_vector_curves``: Float Curve (extrapolated past its end),
+  Vector Curves;
 - ``group``: one node group (Hue/Saturation and Math inside, a colour and
   a float input) used twice per material with different inputs, and a
   nested group.
@@ -63,7 +65,7 @@ import numpy as np
 import texture_scenes as ts
 
 # the kinds test_converters_cycles renders (and make_converter_refs.py makes)
-KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw")
+KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves")
 SAMPLES = 64   # Cycles samples per reference (pixel-centre sampling, suns: no noise but the AA filter's)
 
 
@@ -252,6 +254,28 @@ def _rgb_to_bw(nt, k):
     if k == 0:
         return _rgb(nt, node.outputs[0], _lin(nt, v, 0.4, 0.2), 0.3)
     return node.outputs[0]
+
+
+def _float_vector_curves(nt, k):
+    """Float Curve on u * 1.3 (past the curve's end: extrapolated) at Factor
+    0.8 (plane 0); Vector Curves on the UVs, X and Y bent (plane 1)."""
+    u, v = _uv(nt)
+    if k == 0:
+        node = nt.nodes.new("ShaderNodeFloatCurve")
+        node.mapping.curves[0].points.new(0.3, 0.6)
+        node.mapping.update()
+        node.inputs["Factor"].default_value = 0.8
+        nt.links.new(_lin(nt, u, 1.3, 0.0), node.inputs["Value"])
+        return _rgb(nt, _lin(nt, node.outputs[0], 0.6, 0.05), _lin(nt, v, 0.5, 0.2), 0.4)
+    coords = nt.nodes.new("ShaderNodeTexCoord")
+    node = nt.nodes.new("ShaderNodeVectorCurve")
+    node.mapping.curves[0].points.new(0.4, 0.1)
+    node.mapping.curves[1].points.new(0.5, 0.8)
+    node.mapping.update()
+    nt.links.new(coords.outputs["UV"], node.inputs["Vector"])
+    sep = nt.nodes.new("ShaderNodeSeparateXYZ")
+    nt.links.new(node.outputs[0], sep.inputs[0])
+    return _rgb(nt, _lin(nt, sep.outputs["X"], 0.7, 0.1), _lin(nt, sep.outputs["Y"], 0.7, 0.1), 0.35)
 
 
 def _color_ops(nt, k):
@@ -578,7 +602,7 @@ CHAINS = {"hue_sat": _hue_sat, "math": _math_chain, "vector_math": _vector_math,
           "map_range": _map_range, "procedural": _procedural,
           "coords": _coords, "uv_maps": _uv_maps, "bright_albedo": _bright_albedo,
           "math_edges": _math_edges, "normal_coords": _normal_coords, "rgb_to_bw": _rgb_to_bw,
-          "group": _group}
+          "float_vector_curves": _float_vector_curves, "group": _group}
 
 
 def build_scene(kind: str):

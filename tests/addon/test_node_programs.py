@@ -37,7 +37,7 @@ UNSUPPORTED = ['ShaderNodeTexVoronoi', 'ShaderNodeTexWave', 'ShaderNodeTexBrick'
                # (named by the same path; a test each since the issue 13 audit)
                'ShaderNodeTexGabor', 'ShaderNodeTexEnvironment', 'ShaderNodeTexIES', 'ShaderNodeBevel',
                'ShaderNodeCameraData', 'ShaderNodeTangent', 'ShaderNodeWireframe', 'ShaderNodeVectorRotate',
-               'ShaderNodeVectorTransform', 'ShaderNodeVectorCurve', 'ShaderNodeFloatCurve', 'ShaderNodeNormal',
+               'ShaderNodeVectorTransform', 'ShaderNodeNormal',
                'ShaderNodeHairInfo', 'ShaderNodePointInfo', 'ShaderNodeParticleInfo', 'ShaderNodeLightFalloff',
                'ShaderNodeVolumeInfo']
 
