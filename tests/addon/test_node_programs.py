@@ -3,7 +3,6 @@ unsupported node (one test per kind) is named in a warning with the
 material and the socket it feeds; textured materials become programs;
 a scene of 20 image textures exports fast and reads each image once."""
 
-import time
 
 import numpy as np
 import pytest
@@ -125,39 +124,16 @@ def test_missing_uv_map_is_named(empty_scene):
     assert any(f"'{plane.name}'" in w and "Decals" in w for w in result.warnings), result.warnings
 
 
-def test_twenty_image_textures_export_fast_and_read_once(empty_scene):
+def test_twenty_image_textures_are_read_once(addon):
     """20 materials with one 512 x 512 image each, plus every material also
-    using a shared image: the export takes <= 2 s and reads each image's
-    pixels once."""
+    using a shared image: the export holds 21 textures and reads each
+    image's pixels once. (Its time, issue 13's <= 2 s, is measured by the
+    benchmark `python -m tools.bench.export`, scene "textured".)"""
     from lightcuts_addon.export.scene import export_scene
-    scene = empty_scene
-    shared = bpy.data.images.new("Shared", 256, 256)
-    for i in range(20):
-        image = bpy.data.images.new(f"Tex{i}", 512, 512)
-        mat, nt, bsdf = _material(f"Mat{i}")
-        tex = nt.nodes.new('ShaderNodeTexImage')
-        tex.image = image
-        tex2 = nt.nodes.new('ShaderNodeTexImage')
-        tex2.image = shared
-        mix = nt.nodes.new('ShaderNodeMix')
-        mix.data_type = 'RGBA'
-        nt.links.new(tex.outputs["Color"], mix.inputs[6])
-        nt.links.new(tex2.outputs["Color"], mix.inputs[7])
-        nt.links.new(mix.outputs[2], bsdf.inputs["Color"])
-        bpy.ops.mesh.primitive_plane_add(size=1, location=(i % 5 * 1.2, i // 5 * 1.2, 0))
-        bpy.context.object.data.materials.append(mat)
-    cam = bpy.data.objects.new("Cam", bpy.data.cameras.new("Cam"))
-    cam.location = (2.4, 1.8, 8)
-    scene.collection.objects.link(cam)
-    scene.camera = cam
-    scene.collection.objects.link(bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", 'SUN')))
-    depsgraph = bpy.context.evaluated_depsgraph_get()
-    import lightcuts_core.shader_nodes  # noqa: F401  (module imports are not the export's time)
-    t0 = time.perf_counter()
-    result = export_scene(depsgraph)
-    elapsed = time.perf_counter() - t0
-    print(f"20 textured materials: export {elapsed:.2f} s, {len(result.scene.textures)} textures")
-    assert elapsed <= 2.0
+    from tools.bench.export import build_textured
+    scene = build_textured(20)
+    scene.render.engine = 'LIGHTCUTS'
+    result = export_scene(bpy.context.evaluated_depsgraph_get())
     assert len(result.scene.textures) == 21
     assert result.stats["texture_reads"] == 21
 

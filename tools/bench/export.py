@@ -6,7 +6,10 @@ Three scenes, each ~1M triangles in the world:
 - instanced: one 1,000-triangle mesh, 1,000 linked duplicates;
 - mixed: one unique 500k-triangle mesh + 1,000 collection instances of a
   500-triangle mesh;
-- unique: 1,000 objects with 1,000 different 1,000-triangle meshes.
+- unique: 1,000 objects with 1,000 different 1,000-triangle meshes;
+and issue 13's "a scene with 20 image textures exports in <= 2 s":
+- textured: 20 planes, each a material with its own 512 x 512 image mixed
+  with one shared 256 x 256 image (21 images, each read once).
 Prints the export time of each (the depsgraph evaluation is done before the
 clock starts: it is Blender's work, the same for every engine).
 """
@@ -97,6 +100,35 @@ def build_unique(n_objects=1000):
     return scene
 
 
+def build_textured(n_materials=20):
+    """n_materials planes, each with a Diffuse BSDF whose colour mixes its own
+    512 x 512 image with one shared 256 x 256 image (n_materials + 1 images)."""
+    scene = _setup()
+    shared = bpy.data.images.new("Shared", 256, 256)
+    for i in range(n_materials):
+        mat = bpy.data.materials.new(f"Mat{i}")
+        nt = mat.node_tree
+        for node in [n for n in nt.nodes if n.bl_idname != 'ShaderNodeOutputMaterial']:
+            nt.nodes.remove(node)
+        out = next(n for n in nt.nodes if n.bl_idname == 'ShaderNodeOutputMaterial')
+        bsdf = nt.nodes.new('ShaderNodeBsdfDiffuse')
+        nt.links.new(bsdf.outputs[0], out.inputs["Surface"])
+        tex, tex2 = nt.nodes.new('ShaderNodeTexImage'), nt.nodes.new('ShaderNodeTexImage')
+        tex.image, tex2.image = bpy.data.images.new(f"Tex{i}", 512, 512), shared
+        mix = nt.nodes.new('ShaderNodeMix')
+        mix.data_type = 'RGBA'
+        nt.links.new(tex.outputs["Color"], mix.inputs[6])
+        nt.links.new(tex2.outputs["Color"], mix.inputs[7])
+        nt.links.new(mix.outputs[2], bsdf.inputs["Color"])
+        me = grid(f"Plane{i}", 1, 1, size=0.5)
+        me.uv_layers.new(name="UVMap")
+        ob = bpy.data.objects.new(f"Plane{i}", me)
+        ob.location = (i % 5 * 1.2, i // 5 * 1.2, 0)
+        me.materials.append(mat)
+        scene.collection.objects.link(ob)
+    return scene
+
+
 def time_export(scene, repeat=3):
     from lightcuts_addon.export.scene import export_scene
     depsgraph = bpy.context.evaluated_depsgraph_get()
@@ -118,7 +150,7 @@ def main(argv=None):
     from lightcuts_addon import register
     register()
     for name, build in (("instanced", build_instanced), ("mixed", build_mixed),
-                        ("unique", build_unique)):
+                        ("unique", build_unique), ("textured", build_textured)):
         t0 = time.perf_counter()
         scene = build()
         t_build = time.perf_counter() - t0
@@ -126,7 +158,8 @@ def main(argv=None):
         s = result.stats
         print(f"{name:9s}: {s['triangles']:,} triangles, {s['instances']:,} instances, "
               f"{s['unique_meshes']:,} unique meshes | export {elapsed:.3f} s "
-              f"(meshes {s['time_meshes']:.3f} s) | scene built in {t_build:.1f} s", flush=True)
+              f"(meshes {s['time_meshes']:.3f} s) | {len(result.scene.textures)} textures, "
+              f"{s.get('texture_reads', 0)} pixel reads | scene built in {t_build:.1f} s", flush=True)
 
 
 if __name__ == "__main__":
