@@ -33,6 +33,13 @@ class ShaftGroups:
     cell_key: np.ndarray | None = None   # (P,) int64 surface cells (shaftcells.py), -1: none
 
 
+# The proofs' lower bounds per (surface cell, node) (cell_lower_errors)
+# instead of per (point, node): off, they do not pay (docs/PERFORMANCE.md,
+# "Lower bounds per surface cell": slower than the bounds per point in
+# every scene measured, python -m tools.bench.shafts --renders)
+CELL_BOUNDS = False
+
+
 class FullVisibility:
     """Lower bounds for nodes proven fully visible (De Bodt & Dutre 2008,
     sec. 3.1, second problem): when the shaft between a shading point and a node's box holds
@@ -93,7 +100,7 @@ class FullVisibility:
         self.cells = None
         # with cells: the lower bounds of the proofs per (surface cell, node),
         # cached (cell_lower_errors); False: per (point, node) (lower_errors)
-        self.cell_bounds = True
+        self.cell_bounds = CELL_BOUNDS
         if cells:
             from .shaftcells import CELL_FRACTION, CellLayout, CellShafts
             tri = np.asarray(scene.tri_vertices, np.float64).reshape(-1, 3)

@@ -2,15 +2,18 @@
 the cost of a shaft test, on the conference room and the benchmark room.
 
     python -m tools.bench.shafts            (or: make bench-shafts)
-    python -m tools.bench.shafts --renders room area partitions
+    python -m tools.bench.shafts --renders room area partitions [--single]
 
 Shafts from 100,000 random shading points (area-weighted on the triangles,
 offset along the normal towards the box) to random light-tree nodes' boxes.
 With --renders: per scene (tools.bench.extensions' names) one renderer at
-320x240 renders plain Lightcuts, lower bounds per surface cell
-(shaftcells.py, the default) and lower bounds per point (the old path,
-FullVisibility(cells=False)), in that order, and prints the CPU seconds
-(this process and the worker processes), cuts and shafts.
+320x240 renders plain Lightcuts and the proofs per surface cell
+(shaftcells.py) with the lower bounds per (cell, node) (cached,
+FullVisibility.cell_bounds, the default) and per (point, node) (the old
+path), each once cold and then twice interleaved (warm caches), and prints
+the CPU seconds (this process and the worker processes), cuts and shafts.
+--single: one thread, no worker processes (the caches stay warm across
+renders; worker processes start each render from the parent's copy).
 """
 
 from __future__ import annotations
@@ -52,32 +55,60 @@ def random_shafts(scene, n_shafts, rng):
     return apex, bmin, bmax
 
 
-def compare_renders(names, width=320, height=240):
-    """Plain, lower bounds per cell, lower bounds per point: one line each."""
+def compare_renders(names, width=320, height=240, repeat=2, single=False):
+    """Plain, lower bounds with the cells' bounds per (cell, node) (new,
+    FullVisibility.cell_bounds) and with the bounds per (point, node) (old,
+    cell_bounds=False), one renderer per scene: each lower-bound variant its
+    own FullVisibility, rendered once cold (its caches empty), then every
+    variant `repeat` times interleaved; one line per render, then the
+    medians of the warm renders (process CPU: this process and the
+    workers). single: RenderSettings(threads=1, processes=False), so that
+    the caches stay warm across renders (worker processes get the parent's
+    copy with each render's set-up and drop theirs at its end)."""
     from lightcuts_core.fullvisibility import FullVisibility
     from lightcuts_core.render import Renderer, RenderSettings
     from tools.bench.extensions import _scene
+    extra = dict(threads=1, processes=False) if single else {}
     for name in names:
         renderer = Renderer(_scene(name, width, height))
-        for label, lower, cells in (("plain", False, True), ("lower, per cell", True, True),
-                                    ("lower, per point", True, False)):
-            if lower:
-                setup = renderer._setups[None]
-                setup.full_visibility = FullVisibility(setup.scene, setup.forest, renderer.offset_scale,
-                                                       cells=cells)
+        setup = renderer._setups[None]
+        fvs = {}
+        for label, cell_bounds in (("lower, cell bounds", True), ("lower, point bounds", False)):
+            fv = FullVisibility(setup.scene, setup.forest, renderer.offset_scale)
+            fv.cell_bounds = cell_bounds
+            fvs[label] = fv
+        labels = ["plain", *fvs]
+        cpu = {label: [] for label in labels}
+
+        def once(label, tag):
+            lower = label != "plain"
+            setup.full_visibility = fvs.get(label)
             t0, c0 = time.perf_counter(), time.process_time()
-            res = renderer.render(RenderSettings(block_cuts=False, visibility_grid=False, lower_bounds=lower))
+            res = renderer.render(RenderSettings(block_cuts=False, visibility_grid=False, lower_bounds=lower,
+                                                 **extra))
             st = res.stats
-            print(f"{name:11s} {label:17s} wall {time.perf_counter() - t0:6.2f} s  "
-                  f"cpu {time.process_time() - c0 + st.worker_cpu_seconds:6.2f} s  cut {st.cut_mean:6.1f}  "
-                  f"shafts {st.shafts_tested} (empty {st.shafts_empty})", flush=True)
+            c = time.process_time() - c0 + st.worker_cpu_seconds
+            print(f"{name:11s} {label:20s} {tag:4s} wall {time.perf_counter() - t0:6.2f} s  cpu {c:6.2f} s  "
+                  f"cut {st.cut_mean:6.1f}  shafts {st.shafts_tested} (empty {st.shafts_empty})", flush=True)
+            return c
+
+        for label in labels:
+            once(label, "cold")
+        for _ in range(repeat):
+            for label in labels:
+                cpu[label].append(once(label, "warm"))
+        base = float(np.median(cpu["plain"]))
+        print(f"{name:11s} warm medians: " + ", ".join(
+            f"{label} {np.median(cpu[label]):.2f} s ({100 * (np.median(cpu[label]) / base - 1):+.0f}%)"
+            for label in labels), flush=True)
         renderer.close()
 
 
 def main():
     import sys
     if "--renders" in sys.argv:
-        compare_renders(sys.argv[sys.argv.index("--renders") + 1:] or ["room", "area", "partitions"])
+        args = [a for a in sys.argv[sys.argv.index("--renders") + 1:] if not a.startswith("--")]
+        compare_renders(args or ["room", "area", "partitions"], single="--single" in sys.argv)
         return
     rng = np.random.default_rng(0)
     for name, make in (("conference", lambda: conference_scene(n_lights=4000)),
