@@ -172,3 +172,30 @@ def test_cell_bound_is_tight_for_a_far_light_over_a_flat_cell():
     mg, _, _ = eval_mg("omni", pts, np.arange(p), lights, np.arange(p))
     assert np.all(lb <= mg)
     assert np.all(lb >= 0.97 * mg)
+
+
+@pytest.mark.parametrize("name", ["partitions", "point_room", "mixed"])
+def test_renders_with_cell_bounds_stay_within_every_pixels_bound(name):
+    """Renders with the proofs' bounds per (surface cell, node)
+    (FullVisibility.cell_bounds) against the exact reference: every pixel
+    within the sum of its cut's (upper - lower) bounds, the cuts smaller
+    than without lower bounds, the cells' bounds really used."""
+    import sys
+    sys.path.insert(0, __file__.rsplit("/", 1)[0])
+    from cut_bounds import assert_within_cut_bound
+    from lightcuts_core import testscenes
+    from lightcuts_core.render import Renderer, RenderSettings
+    scene = {"partitions": lambda: testscenes.partition_room(2000, 48, 36),
+             "point_room": lambda: testscenes.room_with_point_lights(1000, 48, 36),
+             "mixed": lambda: testscenes.room_with_mixed_lights(width=48, height=36)}[name]()
+    renderer = Renderer(scene)
+    reference = renderer.render(RenderSettings(reference=True))
+    kw = dict(block_cuts=False, visibility_grid=False, max_cut=100000, threads=1, processes=False)
+    plain = renderer.render(RenderSettings(**kw))
+    fv = renderer.lower_bounds()
+    fv.cell_bounds = True
+    result = renderer.render(RenderSettings(lower_bounds=True, **kw))
+    assert fv.cells.proven.sum() > 0 and fv.cells.bound_keys.size > 0
+    assert result.stats.cut_mean < plain.stats.cut_mean
+    assert_within_cut_bound(result, reference, name)
+    renderer.close()
