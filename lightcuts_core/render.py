@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+import weakref
 from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 from typing import Callable
 
@@ -14,7 +15,7 @@ import numpy as np
 from .camera import camera_samples, filter_weights, generate_rays, samples_per_pixel, thin_lens_rays
 from .cancel import Cancelled
 from .lightforest import LightForest
-from .raytrace import Tracer, default_threads
+from .raytrace import Tracer, corner_indices, default_threads
 from .refiners import POINT_CHUNK, create_refiner, merge_results, refiner_name
 from .scene import Scene, face_normals, with_camera
 from .settings import RenderSettings
@@ -27,7 +28,9 @@ from .surface import SurfaceHit, evaluate_surface
 from .stats import RenderStats
 from .timing import PHASES, PhaseTimer, PhaseTimes  # noqa: F401  (PHASES: the phases' names)
 from . import memory as _memory
+from . import scene_block as _scene_block
 from . import workers as _workers
+from .scene_block import SceneBlocks
 
 # Shading points at which the energy removed by the VPL clamp is measured
 # (every near pair, the far pairs of one VPL in ceil(N / FAR_VPLS), each
@@ -576,24 +579,38 @@ def _extends(forest: LightForest, base: LightForest) -> bool:
 class Renderer:
     """Holds what a scene's renders share: the BVH and the light trees.
     Reuse it for several renders of one scene (e.g. Lightcuts and the exact
-    reference in one benchmark run)."""
+    reference in one benchmark run). With more than one thread its scene
+    and forest are read-only views of shared memory (scene_block.py), kept
+    until close(): nothing may write into them (update_scene for edits)."""
 
     def __init__(self, scene: Scene, threads: int | None = None, seed: int = 0,
                  forest: LightForest | None = None):
         """forest: the light forest of ``scene``'s lights built by the caller
         (motion.py: the shutter times share it when the lights are the
         same), else built here."""
-        self.scene = scene.validate()
+        scene = scene.validate()
         self.threads = threads or default_threads()
         self.times = PhaseTimes()   # the set-up phases' seconds (BVH, trees, VPLs, preprocesses)
         timer = PhaseTimer(self.times)
+        # The scene held once on the machine (scene_block.py): its arrays
+        # and the forest's read-only views of shared memory that the worker
+        # processes map, when it may render in them; the blocks live until
+        # close() (or until this Renderer is collected).
+        self._blocks = SceneBlocks(_scene_block.SCENE_BLOCK and _workers.SHARE_MEMORY and self.threads > 1)
+        self._finalizer = weakref.finalize(self, self._blocks.close)
         with timer("bvh_build"):
             _memory.check_bvh(scene.n_triangles, self.threads)  # (Embree would crash, not fail)
-            self.tracer = Tracer(scene.tri_vertices, threads=self.threads)
-            self.tri_normal_geo = face_normals(scene.tri_vertices)
+            # (T,3,3) vertices and (T,3) Embree corner indices, the block's
+            # views when held: the BVH reads them in place
+            vertices, self.tri_corners = self._blocks.hold_geometry(
+                scene.tri_vertices, corner_indices(scene.n_triangles))
+            self.tracer = Tracer(vertices, threads=self.threads, corners=self.tri_corners)
+            self.tri_normal_geo = face_normals(vertices)
         with timer("tree_build"):
-            self.forest = forest if forest is not None else LightForest.build(scene, seed=seed)
-        self.offset_scale = shadow_offset(scene)
+            forest = forest if forest is not None else LightForest.build(scene, seed=seed)
+            self.scene, self.forest = self._blocks.hold_content(scene, forest)
+        del scene, forest
+        self.offset_scale = shadow_offset(self.scene)
         self.seed = seed
         self._setups = {None: LightSetup(self.scene, self.forest)}
         # CPU seconds of worker processes spent on this renderer's tiles
@@ -744,7 +761,17 @@ class Renderer:
                                        block_pairs=CLAMP_PROBE_BLOCK_PAIRS)
 
     def close(self):
+        """Stop the tracer's threads and close the scene's blocks of shared
+        memory (the views this Renderer's objects hold keep their pages
+        until they are freed)."""
         self.tracer.close()
+        self._finalizer()
+
+    @property
+    def scene_warnings(self) -> list:
+        """Warnings about how the scene is held (scene_block.py), added to
+        every render's result."""
+        return [self._blocks.warning] if self._blocks.warning else []
 
     # -- the viewport (progressive.py): one BVH for many views and edits -------
     def set_view(self, camera: Scene) -> None:
@@ -774,8 +801,10 @@ class Renderer:
         elif changed:
             with PhaseTimer(self.times)("tree_build"):
                 self.forest = LightForest.build(scene, seed=self.seed)
-        self.scene = scene
-        self._setups = {None: LightSetup(scene, self.forest)}
+        # (held: the new arrays copied into a new block, the old one closed;
+        # the views are never written into)
+        self.scene, self.forest = self._blocks.hold_content(scene, self.forest)
+        self._setups = {None: LightSetup(self.scene, self.forest)}
         return changed
 
     def _run_in_threads(self, tiles, shade, tile_done, should_stop):
@@ -980,6 +1009,7 @@ class Renderer:
 
         frame = _Frame(scene, forest.n_light_groups, paths, xs, ys, tile_id, spp, weights, notes)
         result = frame.result
+        result.warnings.extend(self.scene_warnings)
         if grid_warning:
             result.warnings.append(grid_warning)
         result.aovs = aov_images
@@ -1021,7 +1051,8 @@ class Renderer:
         # What every tile is refined with, the strategy chosen once here
         # (refiners.py): the same set-up in threads and in worker processes.
         tile_setup = _workers.WorkerSetup(scene, forest, visibility, full_visibility, self.offset_scale,
-                                          create_refiner(refiner_name(settings), settings))
+                                          create_refiner(refiner_name(settings), settings),
+                                          tri_corners=self.tri_corners)
 
         def tile_task(i):
             idx = frame.tile_points(i)
@@ -1121,6 +1152,7 @@ def render(scene: Scene, settings: RenderSettings | None = None,
     e.g. camera.region_pixels of a render border."""
     settings = (settings or RenderSettings()).validate()
     renderer = Renderer(scene, threads=settings.threads, seed=settings.seed)
+    del scene   # (the Renderer's, held in shared memory: scene_block.py; the caller's may go)
     try:
         return renderer.render(settings, progress=progress, cancel=cancel, pixels=pixels)
     finally:

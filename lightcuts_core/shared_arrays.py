@@ -25,6 +25,15 @@ copying; the caller (workers.WorkerPool) then pickles by value.
 Views are read-only: a worker that wrote into a set-up array would change
 every worker's copy and the parent's block, so an in-place write raises
 (ValueError) instead.
+
+A block the parent keeps (`SharedArrays`, render.Renderer's scene and light
+forest, made once per Renderer): the object is copied once into a block
+that lives until `close`, and the parent uses the copy whose large arrays
+are read-only views of it in place of its own arrays. A later
+`SharedPickle` of anything holding those views pickles references into
+that block instead of copying them again (`_owned_ref`): the scene is held
+once on the machine, the parent's views and every worker's mapping on the
+same pages.
 """
 
 from __future__ import annotations
@@ -67,9 +76,33 @@ def _open_block(name: str):
 _MAPPED: dict = {}
 
 
+# The blocks this process made and keeps (SharedArrays): name ->
+# (SharedMemory, address of its first byte, size). Their views are pickled
+# by reference (_owned_ref), and unpickled here onto the same pages.
+_OWNED: dict = {}
+
+
+def _block_base(block) -> int:
+    return int(np.frombuffer(block.buf, np.uint8, count=1).__array_interface__["data"][0])
+
+
+def _owned_ref(a: np.ndarray):
+    """(name, offset) of a C-contiguous array lying wholly in a block this
+    process keeps (SharedArrays), else None."""
+    if not a.flags.c_contiguous or a.nbytes == 0:
+        return None
+    start = a.__array_interface__["data"][0]
+    for name, (_block, base, size) in _OWNED.items():
+        if base <= start and start + a.nbytes <= base + size:
+            return name, start - base
+    return None
+
+
 def _attach(name: str, offset: int, dtype: str, shape: tuple) -> np.ndarray:
-    """Unpickling: the read-only view of an array in block `name`."""
-    block = _MAPPED.get(name)
+    """Unpickling: the read-only view of an array in block `name` (one this
+    process keeps, or mapped here until release())."""
+    owned = _OWNED.get(name)
+    block = owned[0] if owned is not None else _MAPPED.get(name)
     if block is None:
         block = _MAPPED[name] = _open_block(name)
     a = np.ndarray(shape, np.dtype(dtype), buffer=block.buf, offset=offset)
@@ -100,7 +133,7 @@ _LINGERING: list = []   # blocks release() could not unmap yet (kept so that __d
 
 def shared_bytes(a: np.ndarray) -> int:
     """Bytes of `a` that lie in a block this process mapped through loads()
-    (0 for a private array): how the tests and the benchmark tell a view of
+    or keeps (SharedArrays) (0 for a private array): how the tests and the benchmark tell a view of
     shared memory from a copy."""
     if not isinstance(a, np.ndarray) or a.nbytes == 0:
         return 0
@@ -108,6 +141,9 @@ def shared_bytes(a: np.ndarray) -> int:
     for block in _MAPPED.values():
         base = np.frombuffer(block.buf, np.uint8, count=1).__array_interface__["data"][0]
         if base <= start < base + block.size:
+            return int(a.nbytes)
+    for _block, base, size in _OWNED.values():
+        if base <= start < base + size:
             return int(a.nbytes)
     return 0
 
@@ -121,14 +157,21 @@ class _Collector(pickle.Pickler):
     """Pickles an object with its large arrays replaced by references into
     a block not yet created (offsets assigned in order of first sight)."""
 
-    def __init__(self, file, name: str, min_bytes: int):
+    def __init__(self, file, name: str, min_bytes: int, reference=None):
         super().__init__(file, protocol=pickle.HIGHEST_PROTOCOL)
-        self.name, self.min_bytes = name, min_bytes
+        self.name, self.min_bytes, self.reference = name, min_bytes, reference
         self.arrays: list = []   # (offset, array) to copy into the block
         self.size = 0
+        self.n_referenced = 0    # arrays pickled as references into a block this process keeps
 
     def reducer_override(self, obj):
         if type(obj) in (np.ndarray, np.memmap) and obj.nbytes >= self.min_bytes and not obj.dtype.hasobject:
+            ref = _owned_ref(obj) if _OWNED else None
+            if ref is not None and self.reference is not None and ref[0] not in self.reference:
+                ref = None
+            if ref is not None:   # (already in a kept block: no second copy)
+                self.n_referenced += 1
+                return _attach, (ref[0], ref[1], obj.dtype.str, tuple(obj.shape))
             offset = self.size
             self.arrays.append((offset, obj))
             self.size = _align(offset + obj.nbytes)
@@ -144,17 +187,24 @@ class SharedPickle:
     n_arrays  how many arrays went into the block.
     min_bytes the smallest array shared (default SHARED_MIN_BYTES; empty
               arrays are always pickled by value).
+    reference: arrays that lie in a block this process keeps (SharedArrays)
+              are pickled as references into it, not copied: into any
+              such block (None) or into the blocks named in `reference`
+              only (the others' arrays copied like any other).
+    n_referenced how many arrays were pickled so.
     Raises OSError when the block cannot be created or its pages reserved
     (nothing is left behind)."""
 
-    def __init__(self, obj, min_bytes: int | None = None):
+    def __init__(self, obj, min_bytes: int | None = None, reference=None):
         from multiprocessing import shared_memory
         min_bytes = max(int(SHARED_MIN_BYTES if min_bytes is None else min_bytes), 1)
         # (POSIX names: at most 31 characters on macOS)
         name = f"lc{os.getpid():x}_{secrets.token_hex(5)}"
         buf = io.BytesIO()
-        collector = _Collector(buf, name, min_bytes)
+        collector = _Collector(buf, name, min_bytes, reference)
         collector.dump(obj)
+        self.name = name
+        self.n_referenced = collector.n_referenced
         self.payload = buf.getvalue()
         self.nbytes = int(sum(a.nbytes for _, a in collector.arrays))
         self.n_arrays = len(collector.arrays)
@@ -188,3 +238,73 @@ class SharedPickle:
                     block.unlink()
                 except FileNotFoundError:
                     pass
+
+
+def _detach(block) -> None:
+    """Let go of `block`'s mapping without unmapping it under a view: close
+    its file descriptor and drop its memoryview and mmap, which the views
+    made on them keep alive (numpy holds the memoryview as their base):
+    the pages are unmapped when the last view is freed, at once when there
+    is none. (SharedMemory.close unmaps even while numpy views of it are
+    alive, and a read through them would then crash the process.)"""
+    fd = getattr(block, "_fd", -1)
+    if fd >= 0:
+        os.close(fd)
+        block._fd = -1
+    block._buf = None
+    block._mmap = None
+
+
+class SharedArrays:
+    """`obj` copied once into a block of shared memory that this process
+    keeps until close(): `.obj` is the copy, its arrays of at least
+    min_bytes read-only views of the block (numpy writeable False), the
+    rest copies by value. SharedPickles made while the block is kept
+    reference these views instead of copying them (a worker maps the
+    block by name). Arrays that lie in another kept block are copied,
+    except in the blocks named in `reference` (kept by the caller at
+    least as long as this one): they stay views of those.
+
+    nbytes   bytes of the arrays in the block (0: none large enough, no
+             block; .obj is then a plain copy).
+    name     the block's name (on Linux /dev/shm/NAME), None without one.
+    Raises OSError (or another error of shared memory) when the block cannot
+    be made; nothing is left behind."""
+
+    def __init__(self, obj, min_bytes: int | None = None, reference=()):
+        packed = SharedPickle(obj, min_bytes, reference=frozenset(reference))
+        self.nbytes, self.n_arrays = packed.nbytes, packed.n_arrays
+        block, packed._block = packed._block, None
+        self.name = None if block is None else packed.name
+        self._block = block
+        if block is not None:
+            _OWNED[self.name] = (block, _block_base(block), block.size)
+        try:
+            self.obj = pickle.loads(packed.payload)
+        except BaseException:
+            self.close()
+            raise
+
+    @property
+    def closed(self) -> bool:
+        return self._block is None
+
+    def close(self) -> None:
+        """Remove the block's name (no worker can map it any more; its
+        pages stay while something maps them) and unmap it here once the
+        views in this process are gone. Idempotent."""
+        block, self._block = self._block, None
+        if block is None:
+            return
+        _OWNED.pop(self.name, None)
+        try:
+            block.unlink()
+        except FileNotFoundError:
+            pass
+        finally:
+            _detach(block)
+
+
+def owned_blocks() -> list:
+    """Names of the blocks this process keeps (SharedArrays not closed)."""
+    return sorted(_OWNED)

@@ -22,7 +22,10 @@ stdin and stdout; at the end the workers drop the set-up (an idle worker
 holds no scene). The set-up is pickled once per render, its large arrays
 in one block of shared memory (shared_arrays.py: every worker maps the
 same pages read-only instead of holding a copy; SHARE_MEMORY False, or a
-block that cannot be made, pickles them by value). A reader thread per
+block that cannot be made, pickles them by value). The scene and light
+forest of a Renderer are already views of the blocks it keeps
+(scene_block.py): they are pickled as references into those, and the
+render's own block holds only what the render made (VPLs, grid, shafts). A reader thread per
 worker waits on its stdout, so the render loop waits on one queue for the
 next finished tile and checks cancel in between.
 

@@ -78,7 +78,10 @@ def test_a_block_that_cannot_be_reserved_falls_back_to_copies(scene, monkeypatch
     if os.path.isdir("/dev/shm"):
         assert not any(n.startswith(f"lc{os.getpid():x}_") for n in os.listdir("/dev/shm"))
     procs = Renderer(scene, threads=2).render(_settings("block_cuts", threads=2))
-    assert procs.stats.workers == "2 processes" and not procs.warnings
+    # (the Renderer's scene too stays private: scene_block.py, with its warning)
+    assert procs.stats.workers == "2 processes"
+    assert len(procs.warnings) == 1 and "held in private memory" in procs.warnings[0]
+    assert "No space left" in procs.warnings[0]
     assert real is shared_arrays.np.ndarray
 
 
@@ -154,7 +157,10 @@ def test_shared_memory_that_fails_otherwise_falls_back_to_copies(scene, monkeypa
     message, packed = workers.pickle_setup(_setup(scene))
     assert packed is None and pickle.loads(message[1]).scene.n_triangles == scene.n_triangles
     procs = Renderer(scene, threads=2).render(_settings("block_cuts", threads=2))
-    assert procs.stats.workers == "2 processes" and not procs.warnings
+    # (the Renderer's scene stays private, with a warning: scene_block.py)
+    assert procs.stats.workers == "2 processes"
+    assert len(procs.warnings) == 1 and "held in private memory" in procs.warnings[0]
+    assert "resource tracker could not start" in procs.warnings[0]
     unpicklable = _setup(scene)
     unpicklable.refiner = lambda: None
     with pytest.raises(workers.WorkerError, match="cannot be sent"):

@@ -1,7 +1,7 @@
 """Memory and scale of a real scene: the night city (issue 16, item 4).
 
     .venv/bin/python -m tools.bench.city [--workdir /tmp/lightcuts-city] [--scale 0.25]
-        [--max-cut 1000] [--error 0.02] [--threads 2] [--modes copies,shared] [--full-frame-max-cut 0]
+        [--max-cut 1000] [--error 0.02] [--threads 2] [--modes copies,shared,held] [--full-frame-max-cut 0]
 
 1. blend_scenes/make_city.py builds city.blend in --workdir when it is
    missing (576 towers as linked duplicates of 8 meshes, 1,200 collection
@@ -17,7 +17,11 @@
    adaptive visibility grid, error --error, max cut --max-cut) in --threads
    worker processes: "copies" pickles the set-up to every worker by value
    (workers.SHARE_MEMORY False, as before), "shared" puts its large arrays
-   in one block of shared memory (shared_arrays.py). Prints the phases'
+   in one block of shared memory per render (shared_arrays.py) beside the
+   parent's private arrays (scene_block.SCENE_BLOCK False), "held" (the
+   default since session 13) holds the Renderer's scene and forest in
+   blocks made with the Renderer, whose views the parent uses and the
+   render's set-up references (scene_block.py): one copy on the machine. Prints the phases'
    times (load, light tree, BVH, grid preprocess, tiles) and the peak
    memory of the parent and of each worker, sampled every 0.2 s during the
    render from /proc/PID/smaps_rollup (RSS and PSS: a page shared by k
@@ -178,10 +182,13 @@ def render_step(npz, mode, scale, error, max_cut, threads, save=None):
     for comparing two versions' images, or None."""
     t0 = time.perf_counter()
     import dataclasses
-    from lightcuts_core import workers
+    from lightcuts_core import scene_block, workers
     from lightcuts_core.render import Renderer, RenderSettings
     from lightcuts_core.scene import load_scene
-    workers.SHARE_MEMORY = mode == "shared"
+    if mode not in ("copies", "shared", "held"):
+        raise SystemExit(f"--render: mode copies, shared or held, not {mode!r}")
+    workers.SHARE_MEMORY = mode != "copies"
+    scene_block.SCENE_BLOCK = mode == "held"
     scene = load_scene(npz)
     if scale != 1.0:
         scene = dataclasses.replace(scene, width=max(int(round(scene.width * scale)), 1),
@@ -192,6 +199,10 @@ def render_step(npz, mode, scale, error, max_cut, threads, save=None):
     t1 = time.perf_counter()
     renderer = Renderer(scene, threads=threads)   # (the BVH and the light forest)
     t_setup = time.perf_counter() - t1
+    # (the Renderer's scene from now on, as render() leaves it: held, the
+    # loaded arrays are freed here; else the Renderer's are these)
+    scene = renderer.scene
+    rss_renderer = proc_memory()["rss"]
     pool = workers.shared_pool(threads)           # (started before the clock: Python, numpy, embreex imports)
     idle = [proc_memory(w.proc.pid) for w in pool.workers]
     with MemoryPoller() as poller:
@@ -206,14 +217,16 @@ def render_step(npz, mode, scale, error, max_cut, threads, save=None):
         os.replace(tmp, save)
     setup = renderer.light_setup(settings)
     probe = workers.shared_pool(threads).probe(
-        workers.WorkerSetup(setup.scene, setup.forest, None, None, renderer.offset_scale))
+        workers.WorkerSetup(setup.scene, setup.forest, None, None, renderer.offset_scale,
+                            tri_corners=renderer.tri_corners))
     s = result.stats
     times = {k: v for k, v in s.as_dict().items() if k.startswith("time_")}
     print(json.dumps(dict(
         step="render", mode=mode, width=int(scene.width), height=int(scene.height), load_s=t_load,
         renderer_s=t_setup, render_s=t_render, times=times, workers=s.workers, warnings=result.warnings,
         cut_mean=s.cut_mean, shadow_rays_per_pixel=s.shadow_rays_per_pixel, lights=int(s.lights),
-        rss_loaded=rss_loaded, peak=poller.peak, idle=idle,
+        rss_loaded=rss_loaded, rss_renderer=rss_renderer, scene_block_bytes=renderer._blocks.nbytes(),
+        peak=poller.peak, idle=idle,
         probe=[dict(pid=p[0], shared=p[1], private=p[2], memory=p[3]) for p in probe],
         triangles=int(scene.n_triangles),
         setup_bytes=workers.WorkerSetup(setup.scene, setup.forest).nbytes(),
@@ -326,7 +339,8 @@ def print_render(r, out=sys.stdout):
           f"render() {r['render_s']:.1f} s: camera rays {t.get('time_camera_rays', 0):.1f}, "
           f"grid preprocess {t.get('time_preprocess', 0):.1f}, total in stats {t.get('time_total', 0):.1f}",
           file=out)
-    print(f"parent RSS after load {_mib(r['rss_loaded'])}; set-up arrays {_mib(r['setup_bytes'])}; "
+    print(f"parent RSS after load {_mib(r['rss_loaded'])}, after Renderer() {_mib(r.get('rss_renderer', 0))}; "
+          f"set-up arrays {_mib(r['setup_bytes'])}; the Renderer's blocks {_mib(r.get('scene_block_bytes', 0))}; "
           f"images {_mib(r['image_bytes'])}", file=out)
     total_pss = 0
     for name, m in sorted(r["peak"].items()):
@@ -350,7 +364,7 @@ def main(argv=None):
     parser.add_argument("--error", type=float, default=0.02)
     parser.add_argument("--max-cut", type=int, default=1000)
     parser.add_argument("--threads", type=int, default=2)
-    parser.add_argument("--modes", default="copies,shared")
+    parser.add_argument("--modes", default="copies,shared,held")
     parser.add_argument("--full-frame-max-cut", type=int, default=0)
     parser.add_argument("--buffers", action="store_true")
     parser.add_argument("--buffers-spp", default="1,4")
@@ -419,7 +433,7 @@ def main(argv=None):
     if args.full_frame_max_cut > 0:
         full = ["--error", str(args.error), "--max-cut", str(args.full_frame_max_cut),
                 "--threads", str(args.threads)]
-        print_render(_run_step(["--render", npz, "shared", "--scale", "1"] + full))
+        print_render(_run_step(["--render", npz, "held", "--scale", "1"] + full))
 
 
 if __name__ == "__main__":

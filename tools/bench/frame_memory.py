@@ -141,6 +141,9 @@ def main(argv=None):
                     help="only the camera rays (Renderer._camera_paths) at each batch size, alternated "
                          "--repeat times: CPU seconds and own peak")
     ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--private-scene", action="store_true",
+                    help="the Renderer's scene in private arrays, copied per render for the workers "
+                         "(scene_block.SCENE_BLOCK False, as before session 13)")
     ap.add_argument("--clamp-block", type=int, default=None,
                     help="render.CLAMP_PROBE_BLOCK_PAIRS, the clamp probe's pairs at once (default: as is)")
     args = ap.parse_args(argv)
@@ -160,7 +163,10 @@ def main(argv=None):
     settings = RenderSettings(threads=args.threads, processes=not args.in_threads, indirect=args.indirect,
                               visibility_cache_dir=cache_dir, **extra)
     t0 = time.perf_counter()
+    from lightcuts_core import scene_block
+    scene_block.SCENE_BLOCK = not args.private_scene
     renderer = Renderer(scene, threads=args.threads)
+    scene = renderer.scene   # (held: the loaded arrays freed, as render() leaves them; scene_block.py)
     if args.camera_only:
         return camera_only(renderer, scene, settings, [int(v) for v in args.camera_only.split(",")], args.repeat)
     if args.indirect:
