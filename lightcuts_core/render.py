@@ -584,10 +584,13 @@ class Renderer:
     until close(): nothing may write into them (update_scene for edits)."""
 
     def __init__(self, scene: Scene, threads: int | None = None, seed: int = 0,
-                 forest: LightForest | None = None):
+                 forest: LightForest | None = None, processes: bool = True):
         """forest: the light forest of ``scene``'s lights built by the caller
         (motion.py: the shutter times share it when the lights are the
-        same), else built here."""
+        same), else built here. processes: whether its renders may use
+        worker processes (RenderSettings.processes); False keeps the scene
+        in private arrays (no blocks: in threads they would be a second
+        copy beside the caller's, for nothing)."""
         scene = scene.validate()
         self.threads = threads or default_threads()
         self.times = PhaseTimes()   # the set-up phases' seconds (BVH, trees, VPLs, preprocesses)
@@ -596,7 +599,8 @@ class Renderer:
         # and the forest's read-only views of shared memory that the worker
         # processes map, when it may render in them; the blocks live until
         # close() (or until this Renderer is collected).
-        self._blocks = SceneBlocks(_scene_block.SCENE_BLOCK and _workers.SHARE_MEMORY and self.threads > 1)
+        self._blocks = SceneBlocks(_scene_block.SCENE_BLOCK and _workers.SHARE_MEMORY and self.threads > 1
+                                   and processes)
         self._finalizer = weakref.finalize(self, self._blocks.close)
         with timer("bvh_build"):
             _memory.check_bvh(scene.n_triangles, self.threads)  # (Embree would crash, not fail)
@@ -1151,7 +1155,7 @@ def render(scene: Scene, settings: RenderSettings | None = None,
     pixels: optional (Q,2) (x, y) to render only those (Renderer.render),
     e.g. camera.region_pixels of a render border."""
     settings = (settings or RenderSettings()).validate()
-    renderer = Renderer(scene, threads=settings.threads, seed=settings.seed)
+    renderer = Renderer(scene, threads=settings.threads, seed=settings.seed, processes=settings.processes)
     del scene   # (the Renderer's, held in shared memory: scene_block.py; the caller's may go)
     try:
         return renderer.render(settings, progress=progress, cancel=cancel, pixels=pixels)

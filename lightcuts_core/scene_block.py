@@ -40,7 +40,8 @@ import numpy as np
 from . import shared_arrays
 
 # The Renderer holds its scene in shared memory when it may render in
-# worker processes (threads > 1 and workers.SHARE_MEMORY). False: private
+# worker processes (threads > 1, Renderer(processes=True), as render()
+# passes RenderSettings.processes, and workers.SHARE_MEMORY). False: private
 # arrays, each render copying them into its block (as before; benchmarks
 # and tests compare the two).
 SCENE_BLOCK = True

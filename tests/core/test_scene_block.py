@@ -211,3 +211,28 @@ def test_update_scene_holds_the_new_arrays_in_a_new_block(scene, small_blocks):
     fresh.close()
     _assert_same(a, b)
     assert not _our_files() or not set(names) & set(_our_files())
+
+
+def test_a_renderer_in_threads_keeps_private_arrays(scene, small_blocks, monkeypatch):
+    """Renderer(processes=False), as render() makes it for settings in
+    threads: no block (it would be a second copy beside the caller's
+    scene), the arrays the caller's, and the image that of a held scene."""
+    r = Renderer(scene, threads=2, processes=False)
+    try:
+        assert r._blocks.names() == [] and not r.scene_warnings
+        assert r.scene.tri_vertices.flags.writeable and shared_arrays.shared_bytes(r.scene.tri_vertices) == 0
+    finally:
+        r.close()
+    made = []
+    real = scene_block.SceneBlocks.__init__
+
+    def spy(self, enabled):
+        made.append(enabled)
+        real(self, enabled)
+
+    monkeypatch.setattr(scene_block.SceneBlocks, "__init__", spy)
+    threads = render(scene, _settings("block_cuts", threads=2, processes=False))
+    procs = render(scene, _settings("block_cuts", threads=2, processes=True))
+    assert made == [False, True]
+    assert threads.stats.workers != procs.stats.workers == "2 processes"
+    _assert_same(threads, procs)

@@ -175,15 +175,18 @@ def export_step(blend, npz):
         width=int(scene.width), height=int(scene.height), warnings=len(result.warnings))))
 
 
-def render_step(npz, mode, scale, error, max_cut, threads, save=None):
-    """Render `npz` at `scale` in worker processes (mode "copies" or
-    "shared") and print its figures as one JSON line. save: a .npz path to
+def render_step(npz, mode, scale, error, max_cut, threads, save=None, region=None):
+    """Render `npz` at `scale` in worker processes (mode "copies", "shared"
+    or "held") and print its figures as one JSON line. save: a .npz path to
     write the images to (radiance, cut size, shadow rays, error bound),
-    for comparing two versions' images, or None."""
+    for comparing two versions' images, or None. region: (x0, y0, x1, y1),
+    only the pixels [x0, x1) x [y0, y1) of the (scaled) frame, as a render
+    border (camera.region_pixels), or None: the whole frame."""
     t0 = time.perf_counter()
     import dataclasses
     from lightcuts_core import scene_block, workers
     from lightcuts_core.render import Renderer, RenderSettings
+    from lightcuts_core.camera import region_pixels
     from lightcuts_core.scene import load_scene
     if mode not in ("copies", "shared", "held"):
         raise SystemExit(f"--render: mode copies, shared or held, not {mode!r}")
@@ -207,7 +210,7 @@ def render_step(npz, mode, scale, error, max_cut, threads, save=None):
     idle = [proc_memory(w.proc.pid) for w in pool.workers]
     with MemoryPoller() as poller:
         t2 = time.perf_counter()
-        result = renderer.render(settings)
+        result = renderer.render(settings, pixels=None if region is None else region_pixels(*region))
         t_render = time.perf_counter() - t2
     if save:
         import numpy as np
@@ -222,7 +225,8 @@ def render_step(npz, mode, scale, error, max_cut, threads, save=None):
     s = result.stats
     times = {k: v for k, v in s.as_dict().items() if k.startswith("time_")}
     print(json.dumps(dict(
-        step="render", mode=mode, width=int(scene.width), height=int(scene.height), load_s=t_load,
+        step="render", mode=mode, width=int(scene.width), height=int(scene.height),
+        region=None if region is None else list(region), load_s=t_load,
         renderer_s=t_setup, render_s=t_render, times=times, workers=s.workers, warnings=result.warnings,
         cut_mean=s.cut_mean, shadow_rays_per_pixel=s.shadow_rays_per_pixel, lights=int(s.lights),
         rss_loaded=rss_loaded, rss_renderer=rss_renderer, scene_block_bytes=renderer._blocks.nbytes(),
@@ -330,7 +334,8 @@ def _mib(n):
 
 def print_render(r, out=sys.stdout):
     t = r["times"]
-    print(f"\n## {r['mode']}: {r['width']}x{r['height']}, {r['workers']}, {r['lights']:,} lights, "
+    region = f" (region {r['region']})" if r.get("region") else ""
+    print(f"\n## {r['mode']}: {r['width']}x{r['height']}{region}, {r['workers']}, {r['lights']:,} lights, "
           f"cut mean {r['cut_mean']:.1f}, {r['shadow_rays_per_pixel']:.1f} shadow rays/px", file=out)
     if r["warnings"]:
         print(f"warnings: {r['warnings']}", file=out)
@@ -373,6 +378,8 @@ def main(argv=None):
     parser.add_argument("--export", nargs=2, metavar=("BLEND", "NPZ"), help=argparse.SUPPRESS)
     parser.add_argument("--render", nargs=2, metavar=("NPZ", "MODE"), help=argparse.SUPPRESS)
     parser.add_argument("--save", default=None, help="with --render: write the images to this .npz")
+    parser.add_argument("--region", default=None, metavar="X0,Y0,X1,Y1",
+                        help="with --render: only these pixels of the (scaled) frame, a render border")
     parser.add_argument("--bvh", metavar="NPZ", help="Embree's memory per process, shared vertices and copy")
     parser.add_argument("--bvh-step", nargs=2, metavar=("NPZ", "SHARED"), help=argparse.SUPPRESS)
     parser.add_argument("--keys", metavar="NPZ", help="the grid's surface keys: traced peak and time")
@@ -407,8 +414,11 @@ def main(argv=None):
                   f"({extra / b['samples']:.0f} B per sample); render {b['render_s']:.1f} s")
         return
     if args.render:
+        region = None if args.region is None else tuple(int(v) for v in args.region.split(","))
+        if region is not None and len(region) != 4:
+            raise SystemExit("--region X0,Y0,X1,Y1")
         return render_step(args.render[0], args.render[1], args.scale, args.error, args.max_cut, args.threads,
-                           args.save)
+                           args.save, region)
 
     os.makedirs(args.workdir, exist_ok=True)
     blend = os.path.join(args.workdir, "city.blend")
