@@ -46,7 +46,12 @@ throughput beta, with the surface's coverage ``alpha``, into
   ``beta * alpha * F(wo.h) G2 / G1(wo) / N`` (microfacet.reflection_weight).
   The first glossy bounce of a path takes N rays, the later ones one each
   through a Russian roulette (GLOSSY_ROULETTE; the number of rays grows
-  linearly with the bounces, not as N^k). Their random numbers are hashes
+  linearly with the bounces, not as N^k), but for one bounce per path
+  inside a rough dielectric near total internal reflection
+  (_inside_reflection): INSIDE_SPLIT rays of weight 1 / INSIDE_SPLIT each
+  (splitting: the same expectation, less variance where the path leaves
+  the glass near the critical angle, whose transmission lobe is sharp).
+  Their random numbers are hashes
   of the seed, the sample's key (render.py: pixel and sample) and the
   branches the path took (_mix, _uniform): the same whatever the order of
   the wavefront or the pixels rendered. Where
@@ -127,6 +132,20 @@ AREA_PAIRS_PER_STEP = 1 << 20
 
 # Continued rays whose throughput luminance falls below this are dropped.
 MIN_THROUGHPUT = 1e-6
+
+# Glossy rays of a later bounce inside a rough dielectric near total internal
+# reflection (_inside_reflection): INSIDE_SPLIT each, of weight 1 / INSIDE_SPLIT
+# (after the roulette), once per path. Measured on beckmann_glass_pane's
+# bottom edge (docs/MATERIALS.md, "Beckmann glass"; tools/bench/bench_pane_edge.py,
+# seeds 0-7, 32 Glossy Samples): the paths' total internal reflection off
+# the bottom face, then out through the back face near the critical angle;
+# the row's brightest pixel 2.03-3.06 with one ray, 1.56-1.78 with 8
+# (Cycles' row 1.63, its image 2.14), the row's mean as Cycles'.
+INSIDE_SPLIT = 8
+# (from which reflection lobe Fresnel at the macro normal, F(n.wo), on: the
+# reflection carries at least half the path; at IOR 1.5 from 41.5 deg inside
+# on, the critical angle 41.8 deg)
+INSIDE_SPLIT_FRESNEL = 0.5
 
 # Russian roulette on the glossy rays after a path's first glossy bounce:
 # such a ray goes on with probability p = min(1, w / GLOSSY_ROULETTE), w the
@@ -376,7 +395,9 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
     straight = np.ones(n_rays, bool)     # camera ray or alpha continuations only
     kind = np.full(n_rays, AREA_CAMERA, np.int32)   # which rays see which area lights
     sees = np.ones(n_rays, bool)         # gathers what is represented as lights (not a glossy ray)
-    split = np.zeros(n_rays, bool)       # the path took its N glossy rays already
+    # 0: the path has not split yet; 1: it took its N glossy (or rough
+    # refraction) rays; 2: and its INSIDE_SPLIT rays inside a dielectric
+    split = np.zeros(n_rays, np.int8)
     # Cycles' min_ray_pdf of each ray's path (Filter Glossy: microfacet.py):
     # inf at the camera, the least pdf of its glossy rays since
     min_pdf = np.full(n_rays, np.inf)
@@ -589,8 +610,8 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
     """The rays that continue from the hits (rows index the hits): mirror
     and dielectric reflections, glossy rays, refractions and straight-through
     rays. entering (H,) bool: the ray hit the triangle's front face (its
-    geometric normal against the ray). gloss: (sees, split (R,) bool of the
-    wavefront's rays, whether glossy rays beyond the limits gather anything,
+    geometric normal against the ray). gloss: (sees, split (R,) int8 of the
+    wavefront's rays (0: not split yet, 1: split, 2: split inside too), whether glossy rays beyond the limits gather anything,
     their path ids, their min_ray_pdf (R,)). lit_transmission (H,) bool or
     None: the hits whose rough refraction is a transmission lobe the lights
     shade (dielectric.transmission_lobe_rows): their refraction rays gather
@@ -686,7 +707,7 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
             # (where the lights shade the BTDF: the rays gather what a glossy ray does, GlossyGather)
             add(r, w, dd, (g[r], tr[r] + 1, tp[r], b[r] + 1),
                 (tr[r] + 1 <= limits.transmission) & (b[r] + 1 <= limits.max_bounces), False, AREA_TRANSMISSION,
-                _PATH_ROUGH + j.astype(np.uint64), ray_split=np.ones(r.size, bool), ray_pdf=pdf,
+                _PATH_ROUGH + j.astype(np.uint64), ray_split=np.maximum(split[r], 1), ray_pdf=pdf,
                 ray_sees=True if lit_transmission is None else ~lit_transmission[r])
 
     # Glossy rays from GGX lobes rougher than a mirror (the module docstring).
@@ -695,11 +716,11 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
         within = alive & (g + 1 <= limits.glossy) & (b + 1 <= limits.max_bounces)
         rows = np.flatnonzero(lobe & (alive if glossy_gathers else within) & (coverage.max(1) > 0))
         if rows.size:
-            r, j, w, dd, pdf = _glossy_rays(rows, split, path, d, n, ng, points.ggx, coverage,
-                                            int(limits.glossy_samples), _other_closures(points, surf))
+            r, j, w, dd, pdf, level = _glossy_rays(rows, split, path, d, n, ng, points.ggx, coverage,
+                                                   int(limits.glossy_samples), _other_closures(points, surf),
+                                                   boost=_inside_reflection(points, surf, entering))
             add(r, w, dd, (g[r] + 1, tr[r], tp[r], b[r] + 1), within[r], False, AREA_GLOSSY,
-                _PATH_GLOSSY + j.astype(np.uint64), ray_sees=False, ray_split=np.ones(r.size, bool),
-                ray_pdf=pdf)
+                _PATH_GLOSSY + j.astype(np.uint64), ray_sees=False, ray_split=level, ray_pdf=pdf)
 
     # Straight on through the uncovered part (1 - alpha).
     pw = beta * (1.0 - surf.alpha.astype(np.float64))[:, None]
@@ -726,6 +747,26 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
     # A ray beyond its limits gathers emission and background only, and ends
     # at its next surface (through transparent ones, up to their limit).
     return rows, w, org, dirs, counters, within, is_straight, ray_kind, ray_sees, ray_split, ray_path, ray_pdf
+
+
+def _inside_reflection(points: ShadingPoints, surf: SurfaceSample, entering) -> np.ndarray | None:
+    """(H,) bool: the hits on the inside of a rough dielectric (rough_
+    transmission > 0, the ray leaving: not entering) whose reflection lobe's
+    Fresnel at the macro normal, F(n.wo), is at least INSIDE_SPLIT_FRESNEL
+    (near or beyond total internal reflection); None without rough glass."""
+    rough_t = getattr(surf, "rough_transmission", None)
+    if rough_t is None or points.ggx is None:
+        return None
+    from .microfacet import fresnel
+    inside = (np.asarray(rough_t).max(1) > 0) & ~np.asarray(entering, bool)
+    if not inside.any():
+        return inside
+    rows = np.flatnonzero(inside)
+    lobe = points.ggx[rows].astype(np.float32)
+    cos_o = np.clip((points.normal[rows].astype(np.float64) * points.wo[rows].astype(np.float64)).sum(1), 0, 1)
+    f = fresnel(cos_o.astype(np.float32), lobe[:, 1], *(lobe[:, j:j + 3] for j in (2, 5, 8, 11)))
+    inside[rows] = np.asarray(f, np.float64).mean(1) >= INSIDE_SPLIT_FRESNEL
+    return inside
 
 
 def _other_closures(points: ShadingPoints, surf: SurfaceSample) -> tuple:
@@ -768,6 +809,7 @@ def _glossy_gather(scene) -> GlossyGather:
 _PATH_CAMERA, _PATH_MIRROR, _PATH_REFLECT, _PATH_REFRACT, _PATH_STRAIGHT = (np.uint64(t) for t in range(1, 6))
 _PATH_GLOSSY = np.uint64(16)    # + j, the j-th glossy ray of a point
 _PATH_ROUGH = np.uint64(1 << 20)    # + j, the j-th rough refraction ray of a point
+_PATH_INSIDE = np.uint64(1 << 21)   # + j, the j-th of a point's INSIDE_SPLIT glossy rays
 
 
 def _mix(a, b) -> np.ndarray:
@@ -803,9 +845,11 @@ def _stratified(parents: np.ndarray, k: int, base=_PATH_GLOSSY) -> tuple:
     return u1.reshape(-1), u2.reshape(-1), ids.reshape(-1)
 
 
-def _glossy_rays(rows, split, path, d, n, ng, ggx, coverage, n_samples, others=None):
+def _glossy_rays(rows, split, path, d, n, ng, ggx, coverage, n_samples, others=None, boost=None):
     """Glossy rays of the hits ``rows`` (their GGX lobes): N = n_samples
-    each where the path has not split yet (split (H,) bool), else one.
+    each where the path has not split yet (split (H,) int8 0), else one,
+    but INSIDE_SPLIT where boost (H,) bool (_inside_reflection; None: no
+    hit) and the path split once only (split 1).
     d, n, ng (H,3) float64 the incoming directions, faced shading and
     geometric normals; ggx (H,14) the lobes (shading.ShadingPoints.ggx);
     coverage (H,3) beta alpha; path (H,) uint64 the path ids (the random
@@ -814,10 +858,11 @@ def _glossy_rays(rows, split, path, d, n, ng, ggx, coverage, n_samples, others=N
     among its point's, their weights (R,3) coverage f cos / pdf / N (F G2 / G1(wo) for GGX; the lobe's
     distribution, microfacet.sample_lobe / lobe_reflection_weight), directions (R,3),
     pdf (R,) Cycles' mixture pdf of each direction (Filter Glossy's
-    min_ray_pdf)); rays whose
+    min_ray_pdf), level (R,) int8 the rays' split level: 1 after a first
+    bounce, 2 after an inside split, never below the path's); rays whose
     direction is below the shading or the geometric normal are dropped, the
-    single rays of later bounces go through the Russian roulette
-    (GLOSSY_ROULETTE).
+    rays of later bounces (one, or INSIDE_SPLIT) go through the Russian
+    roulette (GLOSSY_ROULETTE).
 
     The mixture pdf (Cycles' MIS over a point's closures, the sum of their
     pdfs weighted by their sample weights over the sum of those weights):
@@ -827,13 +872,16 @@ def _glossy_rays(rows, split, path, d, n, ng, ggx, coverage, n_samples, others=N
     and singular closures' (_other_closures)."""
     from .microfacet import fresnel, lobe_distribution, lobe_reflection_pdf, lobe_reflection_weight, sample_lobe
     from .shading import GGX_MIN_COS_O, orthonormal_basis
-    out_rows, out_j, out_w, out_d, out_pdf = [], [], [], [], []
-    for later in (False, True):   # a path's first glossy bounce (N rays), the later ones (one)
-        base = rows[split[rows] == later]
-        k = 1 if later else n_samples
+    out_rows, out_j, out_w, out_d, out_pdf, out_level = [], [], [], [], [], []
+    first = split[rows] == 0
+    boosted = np.zeros(rows.size, bool) if boost is None else (split[rows] == 1) & boost[rows]
+    # a path's first glossy bounce (N rays), its later ones inside a dielectric
+    # near total internal reflection (INSIDE_SPLIT rays, once), the others (one)
+    for later, base, k in ((False, rows[first], n_samples), (True, rows[boosted], INSIDE_SPLIT),
+                           (True, rows[~first & ~boosted], 1)):
         if base.size == 0:
             continue
-        u1, u2, ids = _stratified(path[base], k)
+        u1, u2, ids = _stratified(path[base], k, _PATH_GLOSSY if k == 1 or not later else _PATH_INSIDE)
         r = np.repeat(base, k)
         j = np.tile(np.arange(k), base.size)
         wo = -d[r]
@@ -870,15 +918,16 @@ def _glossy_rays(rows, split, path, d, n, ng, ggx, coverage, n_samples, others=N
         out_w.append(w[ok])
         out_d.append(wi[ok] / np.linalg.norm(wi[ok], axis=1, keepdims=True))
         out_pdf.append(pdf[ok])
+        out_level.append(np.full(int(ok.sum()), 2 if (later and k > 1) else 1, np.int8))
     return (np.concatenate(out_rows), np.concatenate(out_j), np.concatenate(out_w), np.concatenate(out_d),
-            np.concatenate(out_pdf))
+            np.concatenate(out_pdf), np.maximum(np.concatenate(out_level), split[np.concatenate(out_rows)]))
 
 
 def _rough_refraction_rays(rows, split, path, d, n, ng, entering, ior, roughness, colour, coverage, n_samples,
                            fresnel=None, distribution=None):
     """Refraction rays of the hits ``rows`` through their rough dielectric
     interfaces (dielectric.py): N = n_samples each where the path has not
-    split yet (split (H,) bool), else one through the Russian roulette
+    split yet (split (H,) int8 0), else one through the Russian roulette
     (GLOSSY_ROULETTE). d, n, ng (H,3) float64 the incoming directions, faced
     shading and geometric normals; entering (H,) bool the ray hit the front
     face (eta = ior, else 1 / ior); ior, roughness (H,); colour (H,3) the
@@ -902,7 +951,7 @@ def _rough_refraction_rays(rows, split, path, d, n, ng, entering, ior, roughness
     from .shading import GGX_MIN_COS_O, orthonormal_basis
     out = ([], [], [], [], [])
     for later in (False, True):
-        base = rows[split[rows] == later]
+        base = rows[(split[rows] > 0) == later]
         k = 1 if later else n_samples
         if base.size == 0:
             continue

@@ -13,8 +13,8 @@ luminance exceeds 1% of the mean:
 
 - mean relative luminance error <= 3% (1.5% for glossy_sky);
 - no spikes: no pixel brighter than Cycles' brightest by more than 10%
-  (beckmann_glass_pane: but on the pane's bottom edge, whose noise passes
-  the bound at some seeds only, SPIKE_SKIP_ROWS);
+  (beckmann_glass_pane's bottom edge too, since the glossy rays split
+  inside the glass near total internal reflection: specular.INSIDE_SPLIT);
 - refraction_pane (a Refraction BSDF): |bias| <= 0.5%; tinted_glass_pane
   (a Principled glass of Specular Tint (1, 0.3, 0)): mean error <= 1%,
   |bias| <= 0.3%;
@@ -70,17 +70,6 @@ ERROR = {"glossy_sky": 0.01, "glossy_env": 0.01}
 # tinted_glass_pane (a Principled glass of Specular Tint (1, 0.3, 0)): its
 # refraction k (1 - F_d) and reflection (1 - k) + k F_d per channel as Cycles
 MAX_BIAS = {"refraction_pane": 0.005, "tinted_glass_pane": 0.003, "rough_refraction_pane": 0.005}
-# Rows left out of the spike bound: beckmann_glass_pane's pane's bottom edge
-# (row 47). Measured (tools/bench/bench_pane_edge.py): its paths reflect off
-# the bottom face by total internal reflection and leave through the back
-# face near the critical angle, towards the area light, where the Beckmann
-# transmission lobe is sharp; at spp 1 and 32 Glossy Samples the row's
-# brightest pixel is 2.03-3.06 over seeds 0-7 (2.32 at seed 0; Cycles'
-# brightest 2.14, the bound 2.36), 1.73-2.66 at 64, 1.83-2.40 at 128, while
-# the row's mean matches Cycles' (0.655-0.700 / 0.673) and the brightest
-# pixel's light is its transmission lobes' (75-95 points of weights <= 1/32):
-# sampling noise, no weight growing along the paths (docs/MATERIALS.md)
-SPIKE_SKIP_ROWS = {"beckmann_glass_pane": (47,)}
 # rough_refraction_pane: the pane's light is all sampled refraction (no
 # reflection lobe lit by Lightcuts beside it): 3.14% at 32, 2.45% at 64;
 # rough_glass_backlit: the lamp's glow is the pane's far face lit through its
@@ -142,8 +131,7 @@ def test_specular_paths_match_cycles(kind, addon, tmp_path):
           f"{stats['pixels']} px, R G B sums / Cycles' {img.reshape(-1, 3).sum(0) / ref.reshape(-1, 3).sum(0)}")
     assert stats["pixels"] > 1000
     assert stats["mean_rel_err"] <= MEAN_REL_ERR.get(kind, DEFAULT_MEAN_REL_ERR), stats
-    rows = np.setdiff1d(np.arange(y.shape[0]), SPIKE_SKIP_ROWS.get(kind, ()))
-    assert y[rows].max() <= SPIKE * yr.max(), (y[rows].max(), yr.max())
+    assert y.max() <= SPIKE * yr.max(), (y.max(), yr.max())
     if kind in MAX_BIAS:
         assert abs(stats["bias"]) <= MAX_BIAS[kind], stats
 
