@@ -90,13 +90,13 @@ def test_glossy_rays_carry_the_mixture_pdf():
     ggx[:, 0], ggx[:, 1], ggx[:, 2:5] = 0.4 ** 4, 1.5, 0.5
     rows = np.arange(m)
     args = (rows, np.zeros(m, bool), np.arange(m, dtype=np.uint64), d, nrm, nrm, ggx, np.ones((m, 3)), 4)
-    r, _, _, wi, alone = _glossy_rays(*args)
+    r, _, _, wi, alone, _ = _glossy_rays(*args)
     h = wi - d[r]
     h /= np.linalg.norm(h, axis=1, keepdims=True)
     own = mf.reflection_pdf(ggx[r, 0], -d[r, 2], h[:, 2])
     np.testing.assert_allclose(alone, own, rtol=1e-9)
     s_d, s_s, cover = np.full(m, 0.3), np.full(m, 0.1), np.full(m, 0.8)
-    r2, _, _, wi2, mixed = _glossy_rays(*args, others=(s_d, s_s, cover))
+    r2, _, _, wi2, mixed, _ = _glossy_rays(*args, others=(s_d, s_s, cover))
     np.testing.assert_array_equal(r2, r)
     expect = 0.8 * (0.5 * own + 0.3 * wi[:, 2] / math.pi) / (0.8 * (0.5 + 0.3 + 0.1) + 0.2)
     np.testing.assert_allclose(mixed, expect, rtol=1e-6)
