@@ -45,7 +45,7 @@ import threading
 import numpy as np
 
 from .bounds import (BOUND_INFLATE, BOX_MARGIN, _cone_frames, soft_group_bound, soft_spot_bound, soft_spot_rows,
-                     emitter_cos_ub_framed, fresnel_dielectric_ub,
+                     spot_factor_ub_box, emitter_cos_ub_framed, fresnel_dielectric_ub,
                      distribution_d_bound, fresnel_interval)
 from . import cuts as _cuts
 from .cuts import (CutRefinement, CutResult, CutStats, cut_threshold, error_bounds, floored, gather_mgv,
@@ -436,7 +436,8 @@ def _soft_inside_groups(ub, rows, soft_rows, node_cone, terms=None) -> None:
     ub[sel] = np.where(only[:, None], b, np.maximum(ub[sel], b))
 
 
-def group_upper_bound_mg(kind, rows, bbox_min, bbox_max, node_cone=None, min_d2=None, widen=0.0, terms=None):
+def group_upper_bound_mg(kind, rows, bbox_min, bbox_max, node_cone=None, min_d2=None, widen=0.0, terms=None,
+                         spot=None):
     """Upper bound (R,3) of M*G over every light of a node and every point of
     a block, for R (block, node box) pairs: rows (R, _G_COLS) the blocks'
     rows of _Groups.table, node_cone (R,11) the nodes' rows of
@@ -451,7 +452,8 @@ def group_upper_bound_mg(kind, rows, bbox_min, bbox_max, node_cone=None, min_d2=
     min_d2 (R,) or None: clamped VPL nodes, G uses max(d^2, min_d2).
     terms: (has B, has C, has E) of the blocks' points' GGX Fresnel
     coefficients (shading.ggx_terms of _Groups.points), None = all (see
-    _ggx_group_bound)."""
+    _ggx_group_bound). spot (R, bounds.SPOT_COLS) or None: the omni nodes'
+    bounds.spot_table rows (bounds.spot_factor_ub_box over V)."""
     r = rows.shape[0]
     if kind == "directional":
         lo, hi = bbox_min, bbox_max  # unit directions towards the lights
@@ -502,6 +504,8 @@ def group_upper_bound_mg(kind, rows, bbox_min, bbox_max, node_cone=None, min_d2=
     if kind == "oriented":
         geo *= emitter_cos_ub_framed(c, h, margin, node_cone[:, 0:9].reshape(r, 3, 3), node_cone[:, 9],
                                      node_cone[:, 10])
+    if spot is not None:
+        geo *= spot_factor_ub_box(c, h, margin, spot)
     out = mat * geo[:, None]
     if inside.any():
         out[inside] = np.where(mat[inside] > 0, np.float32(np.inf), np.float32(0))
@@ -591,9 +595,10 @@ def _group_errors(forest: LightForest, groups: _Groups, g, nodes, timer, visibil
                 min_d2 = np.where(forest.group[nd] == 1, np.float32(forest.vpl_min_d2), np.float32(0))
             node_cone = np.take(node_table.cone, nd, axis=0) if kind == "oriented" else None
             grows = np.take(groups.table, g[sel], axis=0)
+            spot = np.take(node_table.spot, nd, axis=0) if kind == "omni" and node_table.spot is not None else None
             ub = group_upper_bound_mg(kind, grows, forest.bbox_min[nd],
                                       forest.bbox_max[nd], node_cone, min_d2,
-                                      forest.directional_widen if kind == "directional" else 0.0, terms)
+                                      forest.directional_widen if kind == "directional" else 0.0, terms, spot)
             if kind == "oriented" and forest.soft_ball is not None:
                 _soft_inside_groups(ub, grows, np.take(forest.soft_ball, nd, axis=0), node_cone, terms)
             with np.errstate(invalid="ignore"):

@@ -8,7 +8,8 @@ bound ``luminance(bound * node_intensity)``.
 
 Geometric term (sec. 4.1, "Geometric term"): d_min = distance from x to the
 node's bounding box; x inside (or on) the box -> the bound is infinite.
-    omni         G_ub = 1 / d_min^2   (spot factor <= 1)
+    omni         G_ub = spot_ub / d_min^2   (spot_ub <= 1 from the node's
+                 cone of spot axes, _spot_factor_ub; 1 without one)
     oriented     G_ub = cos_ub(emitter) / d_min^2
     directional  G_ub = 1
 
@@ -723,7 +724,76 @@ def emitter_cos_ub_framed(c, h, margin, frame, cos_b, sin_b):
     return _emitter_cos_cols(_frame_cols(frame), cos_b, sin_b, c2, s, m2)
 
 
-def _upper_bound_chunk(kind, points, sel, bbox_min, bbox_max, cone, any_glossy, min_d2=0.0, widen=0.0):
+# ---------------------------------------------------------------------------
+# spot lights' cones (omni nodes)
+
+SPOT_COLS = 15          # spot_table columns: frame (9), cos_b, sin_b, cos_half min, max, blend min, |axis| max
+SPOT_COS_ABS = 1e-6     # added to the cosine bound before the spot's smoothstep (float32 cos_axis)
+SPOT_WIDTH_REL = 1e-6   # taken off the smoothstep's width (float32 (1 - cos_half) blend)
+
+
+def spot_table(cones) -> np.ndarray:
+    """(K, SPOT_COLS) float32 rows of lighttree.SpotCones for the omni
+    bound: the frame (t, b, axis) of the cone of spot axes widened as every
+    cone (_cone_frames), its cos_b, sin_b, then cos_half_min,
+    cos_half_max, blend_min, axis_norm."""
+    k = cones.axis.shape[0]
+    frame, cos_b, sin_b = _cone_frames(np.asarray(cones.axis, np.float32), cones.cos_o)
+    out = np.empty((k, SPOT_COLS), np.float32)
+    out[:, 0:9] = frame.reshape(k, 9)
+    out[:, 9] = cos_b
+    out[:, 10] = sin_b
+    out[:, 11] = cones.cos_half_min
+    out[:, 12] = cones.cos_half_max
+    out[:, 13] = cones.blend_min
+    out[:, 14] = cones.axis_norm
+    return out
+
+
+def _spot_factor_ub(cos_ub, spot) -> np.ndarray:
+    """(r,) float32 >= Cycles' spot factor (shading.spot_factor) of every
+    light of the pairs' nodes, from cos_ub (r,) >= max(0, cos(-wi, n)) over
+    the box of directions and the cone of spot axes n (_emitter_cos_cols
+    about the cone of theta_o) and the nodes' spot rows (r, SPOT_COLS).
+
+    The factor smoothstep((cos_axis - cos_half) / ((1 - cos_half) blend)) is
+    0 unless cos_axis > cos_half, i.e. unless the directions come within
+    theta_o + theta_e of the node's axis, and rises with cos_axis; over the
+    node's lights (cos_axis = |a| cos <= |a|_max cos_ub, any sign):
+        t <= (|a|_max cos_ub - cos_half_min) / ((1 - cos_half_max) blend_min),
+    a step (cos_ub |a|_max > cos_half_min) when that width is 0; a node
+    with a plain omni light (cos_half_min = -2, blend 0) gets 1."""
+    cu = cos_ub.astype(np.float64) * spot[:, 14] + SPOT_COS_ABS
+    num = cu - spot[:, 11]                                         # cos_axis - cos_half_min
+    width = (1.0 - spot[:, 12].astype(np.float64)) * spot[:, 13] * (1 - SPOT_WIDTH_REL)
+    smooth = width > 0
+    u = np.clip(np.divide(num, width, out=np.ones_like(num), where=smooth), 0, 1)
+    f = u * u * (3 - 2 * u)                                        # smoothstep
+    f = np.where(smooth, f, num > 0)
+    return f.astype(np.float32)
+
+
+def _spot_cols(spot, c2, s, m2):
+    """_spot_factor_ub of the pairs' spot rows (r, SPOT_COLS) over the
+    doubled box columns (c2, s, m2) of p - x."""
+    frame = [[spot[:, 3 * a + k] for k in range(3)] for a in range(3)]
+    return _spot_factor_ub(_emitter_cos_cols(frame, spot[:, 9], spot[:, 10], c2, s, m2), spot)
+
+
+def spot_factor_ub_box(c, h, margin, spot) -> np.ndarray:
+    """_spot_factor_ub over the box of vectors p - x of centre c, half h
+    (R,3) (a point's or a block's: blockcuts.group_upper_bound_mg), margin
+    (R,), spot (R, SPOT_COLS) the nodes' spot_table rows."""
+    c = np.asarray(c, np.float32)
+    h = np.asarray(h, np.float32)
+    c2 = [c[:, k] * 2 for k in range(3)]
+    s = [h[:, k] * -2 for k in range(3)]
+    m2 = np.asarray(margin, np.float32) * 2
+    return _spot_cols(np.asarray(spot, np.float32), c2, s, m2)
+
+
+def _upper_bound_chunk(kind, points, sel, bbox_min, bbox_max, cone, any_glossy, min_d2=0.0, widen=0.0,
+                       spot=None):
     # (kind "material": the material term alone, M_ub over the directions
     # from x to the box, for soft_inside_bound)
     x = None if kind == "directional" else _pick(points.position, sel)
@@ -748,6 +818,8 @@ def _upper_bound_chunk(kind, points, sel, bbox_min, bbox_max, cone, any_glossy, 
     g, inside = _geometric(lo, nhi, min_d2)
     if cone is not None:
         g *= _emitter_cos_cols(*cone, c2, s, m2)
+    if spot is not None:
+        g *= _spot_cols(spot, c2, s, m2)       # the spots' cones (omni)
     ii = np.flatnonzero(inside) if inside.any() else None
     if ii is not None:
         pos_in = np.take(mat, ii, axis=0) > 0
@@ -761,7 +833,7 @@ def _upper_bound_chunk(kind, points, sel, bbox_min, bbox_max, cone, any_glossy, 
 
 def upper_bound_mg(kind: str, points: ShadingPoints, point_idx, bbox_min, bbox_max,
                    cone_axis=None, cone_cos=None, min_d2: float = 0.0, widen: float = 0.0,
-                   soft_ball=None) -> np.ndarray:
+                   soft_ball=None, spot=None) -> np.ndarray:
     """Upper bound of M*G over all lights of a node, for R pairs.
 
     kind: "omni", "oriented" or "directional".
@@ -774,6 +846,8 @@ def upper_bound_mg(kind: str, points: ShadingPoints, point_idx, bbox_min, bbox_m
     soft_ball (R,15) or None: the nodes' rows of sphere_lights.node_soft_balls
         (oriented: the bound is the max with soft_inside_bound's; a node of
         one spot's lights takes its cone, soft_spot_rows).
+    spot (R, SPOT_COLS) or None: the nodes' spot_table rows (omni: the
+        spot factor bounded by the cone of spot axes, _spot_factor_ub).
 
     Returns (R,3) float32 >= mg of every light of the node (per channel),
     inf where x lies inside or on the node's box (omni, oriented; 0 in a
@@ -800,8 +874,9 @@ def upper_bound_mg(kind: str, points: ShadingPoints, point_idx, bbox_min, bbox_m
         sel = slice(a, b) if point_idx is None else point_idx[a:b]
         if kind == "oriented" and cone_axis is not None:
             cone = (_frame_cols(frame[a:b]), cos_b[a:b], sin_b[a:b])
+        sp = None if spot is None or kind != "omni" else np.asarray(spot[a:b], np.float32)
         out[a:b] = _upper_bound_chunk(kind, points, sel, bbox_min[a:b], bbox_max[a:b], cone,
-                                      any_glossy, min_d2, widen)
+                                      any_glossy, min_d2, widen, sp)
     if kind == "oriented" and soft_ball is not None and n_pairs:
         soft_ball = np.asarray(soft_ball, np.float32)
         sp = soft_spot_rows(soft_ball)
@@ -1136,9 +1211,12 @@ class NodeTable:
     normal cone and the widened cone's cos_b, sin_b (see emitter_cos_ub).
     soft_ball (K,15) float32 or None: sphere_lights.node_soft_balls (the
     oriented nodes' bound adds soft_inside_bound's).
+    spot (K, SPOT_COLS) float32 or None: spot_table rows (the omni nodes'
+    cones of spot axes; None: no spot light).
     """
 
-    def __init__(self, bbox_min, bbox_max, intensity, cone_axis=None, cone_cos=None, soft_ball=None):
+    def __init__(self, bbox_min, bbox_max, intensity, cone_axis=None, cone_cos=None, soft_ball=None,
+                 spot=None):
         bbox_min = np.asarray(bbox_min, np.float32)
         k = bbox_min.shape[0]
         base = np.empty((k, 9), np.float32)
@@ -1147,6 +1225,7 @@ class NodeTable:
         base[:, 6:9] = np.asarray(intensity, np.float32) * (LUMINANCE * INV_PI)
         self.base = base
         self.soft_ball = None if soft_ball is None else np.asarray(soft_ball, np.float32)
+        self.spot = None if spot is None else np.asarray(spot, np.float32)
         self.cone = None
         if cone_axis is not None:
             frame, cos_b, sin_b = _cone_frames(np.asarray(cone_axis, np.float32), cone_cos)
@@ -1198,6 +1277,8 @@ def _error_chunk(kind, points, pt, table, nodes, any_glossy, out, min_d2=0.0, wi
         cone = np.take(table.cone, nodes, axis=0)
         frame = [[cone[:, 3 * a + k] for k in range(3)] for a in range(3)]
         g *= _emitter_cos_cols(frame, cone[:, 9], cone[:, 10], c2, s, m2)
+    if kind == "omni" and table.spot is not None:
+        g *= _spot_cols(np.take(table.spot, nodes, axis=0), c2, s, m2)   # the spots' cones
     ii = np.flatnonzero(inside) if inside.any() else None
     if ii is not None:
         # x inside the node's box: infinite where some channel of the

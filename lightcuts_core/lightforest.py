@@ -21,7 +21,7 @@ import time
 import numpy as np
 
 from . import bounds as _bounds
-from .lighttree import _cone_cos_float32, _cone_union, build_light_tree
+from .lighttree import _cone_cos_float32, _cone_union, build_light_tree, node_spot_cones
 from .scene import LIGHT_KINDS
 from .shading import LUMINANCE
 
@@ -87,6 +87,9 @@ class LightForest:
     # no Soft Falloff: points inside a sphere get the disk's light, bounded
     # apart (bounds.soft_inside_bound)
     soft_ball: np.ndarray | None = None
+    # (K, bounds.SPOT_COLS) float32 the omni nodes' cones of spot axes
+    # (bounds.spot_table of lighttree.node_spot_cones), None: no spot light
+    spot_cone: np.ndarray | None = None
     # Tables derived from the node arrays, each built on first use (the
     # arrays are never changed after build): see refine_tables,
     # bound_tables, intensity64.
@@ -166,6 +169,7 @@ class LightForest:
                      n_light_groups=rules.n_groups if rules is not None else 0, **cat)
         from .sphere_lights import node_soft_balls
         forest.soft_ball = node_soft_balls(forest, scene)
+        forest.spot_cone = _spot_cone(forest, scene)
         forest.build_seconds = time.perf_counter() - t0
         return forest
 
@@ -284,6 +288,7 @@ class LightForest:
             vpl_min_d2=float(scene.vpl_clamp) ** 2 if scene.n_vpl else 0.0)
         from .sphere_lights import node_soft_balls
         out.soft_ball = node_soft_balls(out, scene)        # (the spheres moved with their lights)
+        out.spot_cone = _spot_cone(out, scene)             # (the spots turned with their lights)
         # (the tables of the clusters and intensities hold as they are)
         out._refine_tables, out._intensity64 = self._refine_tables, self._intensity64
         out.build_seconds = time.perf_counter() - t0
@@ -307,7 +312,7 @@ class LightForest:
         leaves, CODE_VPL for the VPL tree's internal nodes."""
         if self._bound_tables is None:
             table = _bounds.NodeTable(self.bbox_min, self.bbox_max, self.intensity, self.cone_axis,
-                                      self.cone_cos, soft_ball=self.soft_ball)
+                                      self.cone_cos, soft_ball=self.soft_ball, spot=self.spot_cone)
             code = np.where(self.leaf, CODE_LEAF, self.kind).astype(np.intp)
             if self.group is not None:
                 code[(self.group == 1) & ~self.leaf] = CODE_VPL
@@ -333,6 +338,19 @@ class LightForest:
                 total[internal] = total[self.shared[internal]] + total[self.other[internal]]
             self._intensity64 = np.ascontiguousarray(total.T)
         return self._intensity64
+
+
+def _spot_cone(forest, scene) -> np.ndarray | None:
+    """(K, bounds.SPOT_COLS) the forest's spot_table rows, None when no
+    omni light is a spot (the omni leaves' rep is the scene's light)."""
+    cos_half = np.asarray(scene.omni_spot_cos_half)
+    if not (cos_half >= -1).any():
+        return None
+    omni_leaf = forest.leaf & (forest.kind == LIGHT_KINDS.index("omni"))
+    leaf_light = np.where(omni_leaf, forest.rep, -1)
+    cones = node_spot_cones(forest.shared, forest.other, leaf_light, forest.roots,
+                            scene.omni_spot_axis, cos_half, scene.omni_spot_blend)
+    return _bounds.spot_table(cones)
 
 
 def _split_by_set(sources, rules):

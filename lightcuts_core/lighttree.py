@@ -534,3 +534,81 @@ def build_light_tree(kind, position, intensity, normal=None, seed=0,
         node_right=remap(right),
         node_light=np.ascontiguousarray(node_light[rev]),
     )
+
+
+@dataclasses.dataclass
+class SpotCones:
+    """Per node (K nodes of a light forest's node space) the bounding cone of
+    its spot lights' emission, for the omni nodes' bound (bounds.spot_table,
+    bounds._spot_factor_ub). As Cycles' light tree bounds a spot
+    (spot_light_tree_parameters) and merges bounding cones: theta_o covers
+    every spot's axis, theta_e is the spot's half-angle (the blend narrows
+    the lit cone, never widens it).
+
+    axis (K,3) float32 unit, cos_o (K,) float32: every spot axis of the node
+        lies within theta_o = acos(cos_o) of axis (cos_o rounded towards -1,
+        _cone_cos_float32; -1 with a plain omni light below the node).
+    cos_half_min, cos_half_max (K,) float32: min and max of the lights'
+        cos_half (cos theta_e); -2 below a plain omni light (no cone).
+    blend_min (K,) float32: the smallest blend (0 below a plain omni light).
+    axis_norm (K,) float32: the largest |spot axis| (Scene allows 1e-3 off
+        unit: cos_axis = dot(-wi, a) <= |a| cos(angle(-wi, a)))."""
+
+    axis: np.ndarray
+    cos_o: np.ndarray
+    cos_half_min: np.ndarray
+    cos_half_max: np.ndarray
+    blend_min: np.ndarray
+    axis_norm: np.ndarray
+
+
+def node_spot_cones(shared, other, leaf_light, roots, spot_axis, spot_cos_half, spot_blend) -> SpotCones:
+    """SpotCones of a node space: shared, other (K,) the children (-1 at
+    leaves), leaf_light (K,) the omni light of a leaf (-1: any other node),
+    roots the trees' roots; spot_axis (N,3), spot_cos_half (N,) (< -1: a
+    plain omni light), spot_blend (N,) of the N omni lights.
+
+    Vectorised: the leaves' cones (a spot: its axis, theta_o = 0), then the
+    unions (_cone_union) from the deepest level up, one numpy pass per
+    level. Nodes that are not omni leaves nor above one: no cone."""
+    k = shared.shape[0]
+    axis = np.zeros((k, 3))
+    axis[:, 2] = 1
+    angle = np.full(k, np.pi)
+    ch_min = np.full(k, -2.0)
+    ch_max = np.full(k, -2.0)
+    blend = np.zeros(k)
+    norm = np.ones(k)
+    lf = np.flatnonzero(leaf_light >= 0)
+    light = leaf_light[lf]
+    ch = np.asarray(spot_cos_half, np.float64)[light]
+    spot = ch >= -1
+    sl, li = lf[spot], light[spot]
+    a = np.asarray(spot_axis, np.float64)[li]
+    n = np.linalg.norm(a, axis=1)
+    axis[sl] = a / np.maximum(n, 1e-30)[:, None]
+    angle[sl] = 0.0
+    ch_min[sl] = ch_max[sl] = ch[spot]
+    blend[sl] = np.asarray(spot_blend, np.float64)[li]
+    norm[sl] = np.maximum(n, 1.0)
+    # Levels from the roots down, then unions from the deepest level up.
+    level = np.asarray(roots, np.int64)
+    levels = []
+    while level.size:
+        internal = level[shared[level] >= 0]
+        levels.append(internal)
+        level = np.concatenate([shared[internal], other[internal]]).astype(np.int64)
+    for internal in reversed(levels):
+        s, o = shared[internal], other[internal]
+        axis[internal], angle[internal] = _cone_union(axis[s], angle[s], axis[o], angle[o])
+        ch_min[internal] = np.minimum(ch_min[s], ch_min[o])
+        ch_max[internal] = np.maximum(ch_max[s], ch_max[o])
+        blend[internal] = np.minimum(blend[s], blend[o])
+        norm[internal] = np.maximum(norm[s], norm[o])
+    # a plain omni light below the node: no cone (theta_o = pi, cos_half -2)
+    plain = ch_min < -1
+    angle[plain] = np.pi
+    cos_o = np.where(angle <= 0, np.float32(1), _cone_cos_float32(angle)).astype(np.float32)
+    return SpotCones(axis=axis.astype(np.float32), cos_o=cos_o,
+                     cos_half_min=ch_min.astype(np.float32), cos_half_max=ch_max.astype(np.float32),
+                     blend_min=blend.astype(np.float32), axis_norm=norm.astype(np.float32))
