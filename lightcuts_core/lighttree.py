@@ -540,7 +540,8 @@ def build_light_tree(kind, position, intensity, normal=None, seed=0,
 class SpotCones:
     """Per node (K nodes of a light forest's node space) the bounding cone of
     its spot lights' emission, for the omni nodes' bound (bounds.spot_table,
-    bounds._spot_factor_ub). As Cycles' light tree bounds a spot
+    bounds._spot_factor_ub). The orientation bounds of Conty Estevez & Kulla
+    2018 (many-light trees), as Cycles' light tree bounds a spot
     (spot_light_tree_parameters) and merges bounding cones: theta_o covers
     every spot's axis, theta_e is the spot's half-angle (the blend narrows
     the lit cone, never widens it).
