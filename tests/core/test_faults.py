@@ -201,8 +201,12 @@ def test_damaged_cache_entry_rebuilt_with_a_warning_and_replaced(small_room, tmp
     assert third.from_cache and not third.warnings and _same_grid(good, third)  # the entry was replaced
 
 
-def test_render_with_a_damaged_entry_gives_the_right_image(tmp_path):
+def test_render_with_a_damaged_entry_gives_the_right_image(tmp_path, monkeypatch):
+    from lightcuts_core import visgrid_frame
     from lightcuts_core.render import RenderSettings, render
+    # (a 16x12 frame has fewer cut blocks inside the pilot's cells than the
+    # gate asks: without it the entry holds no cells, hence no marks)
+    monkeypatch.setattr(visgrid_frame, "PILOT_MIN_INTERIOR_BLOCKS", 0)
     scene = testscenes.partition_room(200, width=16, height=12)
     settings = RenderSettings(threads=1, processes=False, visibility_cache_dir=str(tmp_path))
     first = render(scene, settings)
