@@ -163,3 +163,31 @@ def render_with_lightcuts(scene, spp=1):
     record = render_lightcuts(scene)
     assert record["error"] is None, record["reports"]
     return record
+
+
+def render_exr_with_lightcuts(scene, path, error=0.002):
+    """The scene through the Lightcuts engine as the matched texture tests
+    render it (spp 1 at pixel centres, a light budget of 4,096, the given
+    error, no glossy bounce as in the references' Light Paths: the engine
+    reads scene.cycles), written as a 32-bit EXR with the Standard view to
+    path: ((H, W, 3) float64 RGB read back, its LAST_RENDER record),
+    asserted without error and rendered by the Lightcuts engine (a bake in
+    render_pre once made Blender render it with Cycles)."""
+    from lightcuts_addon import engine
+    from tools.bench.cycles_reference import read_rgb
+    scene.render.engine = "LIGHTCUTS"
+    scene.cycles.glossy_bounces = 0
+    props = scene.lightcuts
+    props.spp = 1
+    props.light_budget = 4096
+    props.error = error
+    scene.render.image_settings.file_format = "OPEN_EXR"
+    scene.render.image_settings.color_depth = "32"
+    scene.view_settings.view_transform = "Standard"
+    scene.render.filepath = str(path)
+    engine.LAST_RENDER = {}
+    bpy.ops.render.render(write_still=True)
+    record = engine.LAST_RENDER
+    assert record.get("error") is None, record.get("error")
+    assert record.get("stats") is not None and record["stats"].lights > 0, f"the Lightcuts engine did not render {path}"
+    return read_rgb(str(path)), record

@@ -7,7 +7,6 @@ pixels (over the pixels brighter than 1% of the mean) keep issue 13's
 texture bounds: mean relative luminance error <= 1.5%, |bias| <= 0.5%;
 every node is evaluated natively (no warning, nothing baked)."""
 
-import importlib
 import os
 
 import numpy as np
@@ -43,26 +42,8 @@ def compare(img, ref, keep):
 
 
 def render_lightcuts(kind, tmp_path):
-    scene = converter_scenes.build_scene(kind)
-    scene.render.engine = "LIGHTCUTS"
-    scene.cycles.glossy_bounces = 0
-    props = scene.lightcuts
-    props.spp = 1
-    props.light_budget = 4096
-    props.error = 0.002
-    scene.render.image_settings.file_format = "OPEN_EXR"
-    scene.render.image_settings.color_depth = "32"
-    scene.view_settings.view_transform = "Standard"
-    scene.render.filepath = str(tmp_path / f"lightcuts_{kind}.exr")
-    import lightcuts_addon
-    engine = importlib.import_module(lightcuts_addon.__name__ + ".engine")
-    engine.LAST_RENDER = {}
-    bpy.ops.render.render(write_still=True)
-    record = engine.LAST_RENDER
-    assert record.get("error") is None, record.get("error")
-    assert record.get("stats") is not None and record["stats"].lights > 0
-    from tools.bench.cycles_reference import read_rgb
-    return read_rgb(scene.render.filepath), record
+    from blender_scenes import render_exr_with_lightcuts
+    return render_exr_with_lightcuts(converter_scenes.build_scene(kind), tmp_path / f"lightcuts_{kind}.exr", 0.002)
 
 
 @pytest.mark.parametrize("kind", converter_scenes.KINDS)

@@ -59,30 +59,8 @@ def reference(kind):
 
 
 def render_lightcuts(kind, tmp_path, error=0.002):
-    scene = texture_scenes.build_scene(kind)
-    scene.render.engine = "LIGHTCUTS"
-    # the references' Light Paths (texture_scenes.cycles_settings: direct
-    # light, no glossy bounce): the engine reads scene.cycles
-    scene.cycles.glossy_bounces = 0
-    props = scene.lightcuts
-    props.spp = 1
-    props.light_budget = 4096
-    props.error = error
-    scene.render.image_settings.file_format = "OPEN_EXR"
-    scene.render.image_settings.color_depth = "32"
-    scene.view_settings.view_transform = "Standard"
-    scene.render.filepath = str(tmp_path / f"lightcuts_{kind}.exr")
-    import lightcuts_addon
-    engine = importlib.import_module(lightcuts_addon.__name__ + ".engine")
-    engine.LAST_RENDER = {}
-    bpy.ops.render.render(write_still=True)
-    record = engine.LAST_RENDER
-    assert record.get("error") is None, record.get("error")
-    # the frame was rendered by the Lightcuts engine (a bake in render_pre
-    # once made Blender render it with Cycles, which matched the reference)
-    assert record.get("stats") is not None and record["stats"].lights > 0, f"the Lightcuts engine did not render {kind}"
-    from tools.bench.cycles_reference import read_rgb
-    return read_rgb(scene.render.filepath), record
+    from blender_scenes import render_exr_with_lightcuts
+    return render_exr_with_lightcuts(texture_scenes.build_scene(kind), tmp_path / f"lightcuts_{kind}.exr", error)
 
 
 @pytest.mark.parametrize("kind", ["checker_srgb", "checker_linear", "mapping", "color_attr", "ramp",
