@@ -177,25 +177,7 @@ def lower_bound_mg(kind: str, points: ShadingPoints, point_idx, bbox_min, bbox_m
         margin = BOX_MARGIN * (np.abs(c) + h).sum(axis=1)
         cos_r, _ = _cos_min(c, h, margin, normal)
         cos_r = np.maximum(cos_r - COS_EPS, 0.0)
-        # G >= 1 / d_max^2, d_max^2 = sum_k max(lo_k^2, hi_k^2) (farthest corner)
-        d2 = np.maximum(lo * lo, hi * hi).sum(axis=1) * (1 + 1e-12)
-        g = np.divide(1.0, d2, out=np.zeros(r), where=d2 > 0)
-        if kind == "omni":
-            g *= np.asarray(spot_free, bool)
-        else:
-            # emitter cosine dot(n_l, x - p)/|x - p| over the box of w = x - p
-            # (centre -c, half h) about the cone axis: theta <= theta_c, and
-            # the angle of n_l to the axis <= beta, so the angle between n_l
-            # and w is <= theta_c + beta (triangle inequality on the sphere):
-            # cos >= cos(theta_c + beta) = cos_c cos_b - sin_c sin_b.
-            cos_t, sin_t = _cos_min(-c, h, margin, _take_rows(cone_axis))
-            cb = np.minimum(np.asarray(cone_cos, np.float64), 1.0) - CONE_COS_WIDEN
-            whole = cb <= -1
-            cb = np.maximum(cb, -1.0)
-            sb = np.sqrt((1.0 - cb) * (1.0 + cb))
-            cos_e = cos_t * cb - sin_t * sb
-            cos_e = np.where((cos_t > 0) & ~whole, cos_e - COS_EPS, 0.0)
-            g *= np.maximum(cos_e, 0.0)
+        g = _geometric_lower_bound(kind, lo, hi, c, h, margin, cone_axis, cone_cos, spot_free)
 
     # material: rho_d / pi (+ the Phong lobe's minimum; a GGX lobe's is bounded by 0) times cos_r,min
     mat = diffuse * _INV_PI
@@ -222,6 +204,31 @@ def lower_bound_mg(kind: str, points: ShadingPoints, point_idx, bbox_min, bbox_m
 
 def _take_rows(a):
     return np.asarray(a, np.float64)
+
+
+def _geometric_lower_bound(kind, lo, hi, c, h, margin, cone_axis, cone_cos, spot_free) -> np.ndarray:
+    """(R,) float64 <= G times the emitter cosine (oriented) or the spot
+    factor (omni: 1 for spot-free nodes, else 0) over the box [lo, hi] of
+    v = p - x (centre c, half-size h, margin of _cos_min), for
+    lower_bound_mg (a point's box) and cell_lower_bound_g (a cell's)."""
+    # G >= 1 / d_max^2, d_max^2 = sum_k max(lo_k^2, hi_k^2) (the farthest corner)
+    d2 = np.maximum(lo * lo, hi * hi).sum(axis=1) * (1 + 1e-12)
+    g = np.divide(1.0, d2, out=np.zeros(d2.shape[0]), where=d2 > 0)
+    if kind == "omni":
+        return g * np.asarray(spot_free, bool)
+    # emitter cosine dot(n_l, x - p)/|x - p| over the box of w = x - p
+    # (centre -c, half h) about the cone axis: theta <= theta_c, and the
+    # angle of n_l to the axis <= beta, so the angle between n_l and w is
+    # <= theta_c + beta (triangle inequality on the sphere):
+    # cos >= cos(theta_c + beta) = cos_c cos_b - sin_c sin_b.
+    cos_t, sin_t = _cos_min(-c, h, margin, _take_rows(cone_axis))
+    cb = np.minimum(np.asarray(cone_cos, np.float64), 1.0) - CONE_COS_WIDEN
+    whole = cb <= -1
+    cb = np.maximum(cb, -1.0)
+    sb = np.sqrt((1.0 - cb) * (1.0 + cb))
+    cos_e = cos_t * cb - sin_t * sb
+    cos_e = np.where((cos_t > 0) & ~whole, cos_e - COS_EPS, 0.0)
+    return g * np.maximum(cos_e, 0.0)
 
 
 def node_spot_free(tree, omni_spot_cos_half) -> np.ndarray:
@@ -292,21 +299,7 @@ def cell_lower_bound_g(kind: str, x_lo, x_hi, axis, bbox_min, bbox_max, cone_axi
     h = 0.5 * (hi - lo)
     margin = BOX_MARGIN * (np.abs(c) + h).sum(axis=1)
     cos_c, sin_c = _cos_min(c, h, margin, axis)
-    # G >= 1 / d_max^2, d_max^2 = sum_k max(lo_k^2, hi_k^2) (the farthest pair of corners)
-    d2 = np.maximum(lo * lo, hi * hi).sum(axis=1) * (1 + 1e-12)
-    g = np.divide(1.0, d2, out=np.zeros(r), where=d2 > 0)
-    if kind == "omni":
-        g *= np.asarray(spot_free, bool)
-    else:
-        # emitter cosine over the box of w = x - p (centre -c, half h), as in lower_bound_mg
-        cos_t, sin_t = _cos_min(-c, h, margin, _take_rows(cone_axis))
-        cb = np.minimum(np.asarray(cone_cos, np.float64), 1.0) - CONE_COS_WIDEN
-        whole = cb <= -1
-        cb = np.maximum(cb, -1.0)
-        sb = np.sqrt((1.0 - cb) * (1.0 + cb))
-        cos_e = cos_t * cb - sin_t * sb
-        cos_e = np.where((cos_t > 0) & ~whole, cos_e - COS_EPS, 0.0)
-        g *= np.maximum(cos_e, 0.0)
+    g = _geometric_lower_bound(kind, lo, hi, c, h, margin, cone_axis, cone_cos, spot_free)
     out[:, 0] = cos_c
     out[:, 1] = sin_c
     out[:, 2] = g
