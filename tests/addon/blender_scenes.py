@@ -191,3 +191,16 @@ def render_exr_with_lightcuts(scene, path, error=0.002):
     assert record.get("error") is None, record.get("error")
     assert record.get("stats") is not None and record["stats"].lights > 0, f"the Lightcuts engine did not render {path}"
     return read_rgb(str(path)), record
+
+
+def block_errors(img, ref, size=4):
+    """Relative error (B,) of each size x size block's summed luminance
+    (Rec. 709) of img against ref, (H, W, 3) each, over the blocks whose
+    reference is above 1% of the blocks' mean: issue 13's "no blotches"."""
+    lum = np.array([0.2126, 0.7152, 0.0722])
+    y, yr = img @ lum, ref @ lum
+    h, w = (y.shape[0] // size) * size, (y.shape[1] // size) * size
+    by = y[:h, :w].reshape(h // size, size, w // size, size).sum((1, 3))
+    br = yr[:h, :w].reshape(h // size, size, w // size, size).sum((1, 3))
+    keep = br > 0.01 * br.mean()
+    return np.abs(by - br)[keep] / br[keep]

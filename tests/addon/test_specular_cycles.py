@@ -45,6 +45,7 @@ DATA = os.path.join(HERE, "..", "data")
 
 import check_units  # noqa: E402
 import specular_scenes  # noqa: E402
+from blender_scenes import block_errors  # noqa: E402  (tools/bench/bench_rough_glass reads it here)
 
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 # tinted_glass_pane: both lobes' generalized Schlick Fresnel tinted as Cycles
@@ -85,17 +86,6 @@ def _reference(kind):
         pytest.fail(f"{path} is missing: run tests/data/make_specular_refs.py {kind}")
     from tools.bench.cycles_reference import read_rgb
     return read_rgb(path)
-
-
-def block_errors(img, ref, size=4):
-    """Relative error of each size x size block's summed luminance (blocks
-    whose reference is above 1% of the mean)."""
-    y, yr = img @ LUMINANCE, ref @ LUMINANCE
-    h, w = (y.shape[0] // size) * size, (y.shape[1] // size) * size
-    by = y[:h, :w].reshape(h // size, size, w // size, size).sum((1, 3))
-    br = yr[:h, :w].reshape(h // size, size, w // size, size).sum((1, 3))
-    keep = br > 0.01 * br.mean()
-    return np.abs(by - br)[keep] / br[keep]
 
 
 def render_lightcuts(kind, tmp_path, addon):

@@ -22,6 +22,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 DATA = os.path.join(HERE, "..", "data")
 
 import texture_scenes
+from blender_scenes import block_errors  # noqa: E402
 
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 # (mean relative error, |bias|) per kind, issue 13's figures
@@ -36,18 +37,6 @@ def compare(img, ref):
     return {"mean_rel_err": float(np.mean(np.abs(y[mask] - yr[mask]) / yr[mask])),
             "bias": float((y[mask] - yr[mask]).sum() / yr[mask].sum()),
             "pixels": int(mask.sum())}
-
-
-def block_errors(img, ref, size=4):
-    """Relative error of each size x size block's summed luminance (blocks
-    whose reference is above 1% of the blocks' mean): issue 13's "no
-    blotches" (as test_specular_cycles.block_errors)."""
-    y, yr = img @ LUMINANCE, ref @ LUMINANCE
-    h, w = (y.shape[0] // size) * size, (y.shape[1] // size) * size
-    by = y[:h, :w].reshape(h // size, size, w // size, size).sum((1, 3))
-    br = yr[:h, :w].reshape(h // size, size, w // size, size).sum((1, 3))
-    keep = br > 0.01 * br.mean()
-    return np.abs(by - br)[keep] / br[keep]
 
 
 def reference(kind):
