@@ -1024,6 +1024,67 @@ def _mapping(ctx, args, p):
     return out.astype(np.float32),
 
 
+# -- Map Range, Clamp (Cycles map_range.h, clamp.h) ------------------------------------------------
+@_op("map_range", 1)
+def _map_range(ctx, args, p):
+    """args value, from_min, from_max, to_min, to_max, steps (floats, or
+    (P,3) vectors when params data_type is FLOAT_VECTOR); params
+    interpolation LINEAR | STEPPED | SMOOTHSTEP | SMOOTHERSTEP, clamp.
+
+    Float (svm_node_map_range): 0 where from_max == from_min; the factor
+    t = (x - a) / (b - a), stepped floor(t (s + 1)) / s (0 for s <= 0),
+    smoothstep(a, b, x) = (3 - 2t) t^2 and smootherstep t^3 (t (6t - 15) + 10)
+    of t clamped to [0, 1] (1 - ...(b, a, x) when a > b); then
+    to_min + t (to_max - to_min), which Clamp confines to [to_min, to_max]
+    either way round (MapRangeNode::expand adds a Clamp of type Range).
+    Vector (svm_node_vector_map_range): per component, t of safe_divide
+    (0 where b == a), the smooth modes of t clamped to [0, 1] and never
+    clamped after."""
+    n = ctx.n
+    vector = p.get("data_type") == "FLOAT_VECTOR"
+    get = (lambda a: _v(a, n).astype(np.float64)) if vector else (lambda a: _f(a, n).astype(np.float64))
+    x, a, b, lo, hi, steps = (get(arg) for arg in args[:6])
+    mode = p.get("interpolation", "LINEAR")
+    with np.errstate(all="ignore"):
+        if vector or mode in ("LINEAR", "STEPPED"):
+            t = _safe_div(x - a, b - a)                       # t = (x - a) / (b - a)
+            if mode == "STEPPED":                             # floor(t (s + 1)) / s
+                t = np.where(steps > 0, np.floor(t * (steps + 1)) / np.where(steps > 0, steps, 1), 0.0)
+            elif mode in ("SMOOTHSTEP", "SMOOTHERSTEP"):
+                t = np.clip(t, 0.0, 1.0)
+        else:
+            # smoothstep(min(a, b), max(a, b), x), mirrored when a > b
+            e0, e1 = np.minimum(a, b), np.maximum(a, b)
+            t = np.clip(_safe_div(x - e0, e1 - e0), 0.0, 1.0)
+            if mode == "SMOOTHSTEP":
+                t = (3 - 2 * t) * t * t                       # (3 - 2t) t^2
+            else:
+                t = t * t * t * (t * (t * 6 - 15) + 10)       # t^3 (t (6t - 15) + 10)
+            t = np.where(a > b, 1 - t, t)
+        if vector and mode == "SMOOTHSTEP":
+            t = (3 - 2 * t) * t * t
+        elif vector and mode == "SMOOTHERSTEP":
+            t = t * t * t * (t * (t * 6 - 15) + 10)
+        out = lo + t * (hi - lo)                              # to_min + t (to_max - to_min)
+        if not vector:
+            out = np.where(b != a, out, 0.0)
+        if p.get("clamp") and not (vector and mode in ("SMOOTHSTEP", "SMOOTHERSTEP")):
+            out = np.clip(out, np.minimum(lo, hi), np.maximum(lo, hi))
+    return np.nan_to_num(out, nan=0.0, posinf=0.0, neginf=0.0).astype(np.float32),
+
+
+@_op("clamp", 1)
+def _clamp(ctx, args, p):
+    """args value, min, max; params type MINMAX | RANGE (svm_node_clamp:
+    clamp(x, lo, hi) = min(max(x, lo), hi); Range swaps lo and hi when
+    lo > hi)."""
+    n = ctx.n
+    x, lo, hi = (_f(a, n) for a in args[:3])
+    if p.get("type") == "RANGE":
+        lo, hi = np.minimum(lo, hi), np.maximum(lo, hi)
+    return np.minimum(np.maximum(x, lo), hi).astype(np.float32),
+
+
 # -- textures ------------------------------------------------------------------
 @_op("tex_image", 2)
 def _tex_image(ctx, args, p):

@@ -16,8 +16,9 @@ nodes (vectorised in the core, Cycles' semantics):
 - converters and colour: Mapping, Math, Vector Math, Mix (float, vector,
   colour with every blend mode), Color Ramp, RGB Curves, Float Curve, Vector Curves,
   Separate/Combine XYZ and Color (RGB, HSV, HSL), RGB to BW, Invert, Hue/Saturation/Value,
-  Bright/Contrast, Gamma, Clamp, Map Range (linear), Normal Map (tangent
-  space), Bump, Reroute;
+  Bright/Contrast, Gamma, Clamp (Min Max, Range), Map Range (float and vector;
+  linear, stepped, smooth step, smoother step),
+  Normal Map (tangent space), Bump, Reroute;
 - node groups, flattened as Cycles does (``_source``: into a Group node's
   tree at its Group Output, out at its Group Input; values converted at
   the group's sockets; nodes memoised per group instance). A group with a
@@ -798,23 +799,22 @@ class ProgramBuilder:
         return self.emit("gamma", [self.input(node, "Color", 'vector'), self.input(node, "Gamma", 'float')])
 
     def _n_ShaderNodeClamp(self, node, sock, name, feeds):
-        if node.clamp_type != 'MINMAX':
-            return self._unsupported(node, feeds, f"type {node.clamp_type}")
-        x = self.input(node, "Value", 'float')
-        lo = self.emit("math", [x, self.input(node, "Min", 'float')], {"operation": "MAXIMUM"})
-        return self.emit("math", [lo, self.input(node, "Max", 'float')], {"operation": "MINIMUM"})
+        # Cycles svm_node_clamp: Min Max, or Range (min and max swapped when min > max)
+        return self.emit("clamp", [self.input(node, k, 'float') for k in ("Value", "Min", "Max")],
+                         {"type": node.clamp_type})
 
     def _n_ShaderNodeMapRange(self, node, sock, name, feeds):
-        if node.data_type != 'FLOAT' or node.interpolation_type != 'LINEAR':
-            return self._unsupported(node, feeds, f"({node.data_type}, {node.interpolation_type})")
-        x = self.input(node, "Value", 'float')
-        fa, fb = self.input(node, "From Min", 'float'), self.input(node, "From Max", 'float')
-        ta, tb = self.input(node, "To Min", 'float'), self.input(node, "To Max", 'float')
-        num = self.emit("math", [x, fa], {"operation": "SUBTRACT"})
-        den = self.emit("math", [fb, fa], {"operation": "SUBTRACT"})
-        t = self.emit("math", [num, den], {"operation": "DIVIDE", "clamp": bool(node.clamp)})
-        span = self.emit("math", [tb, ta], {"operation": "SUBTRACT"})
-        return self.emit("math", [t, span, ta], {"operation": "MULTIPLY_ADD"})
+        # Cycles svm_node_map_range (float) / svm_node_vector_map_range (vector),
+        # every interpolation type; the float Clamp confines the result to
+        # [To Min, To Max] (MapRangeNode::expand: a Clamp of type Range)
+        vector = node.data_type == 'FLOAT_VECTOR'
+        keys = (("Vector", "From_Min_FLOAT3", "From_Max_FLOAT3", "To_Min_FLOAT3", "To_Max_FLOAT3", "Steps_FLOAT3")
+                if vector else ("Value", "From Min", "From Max", "To Min", "To Max", "Steps"))
+        want = 'vector' if vector else 'float'
+        index = {s.identifier: i for i, s in enumerate(node.inputs)}
+        return self.emit("map_range", [self.input(node, index[k], want) for k in keys],
+                         {"data_type": node.data_type, "interpolation": node.interpolation_type,
+                          "clamp": bool(node.clamp)})
 
     def _n_ShaderNodeNormalMap(self, node, sock, name, feeds):
         if node.space != 'TANGENT':

@@ -50,6 +50,13 @@ one variant per plane:
 - ``rgb_to_bw``: RGB to BW of a varying colour;
 - ``float_vector_curves``: Float Curve (extrapolated past its end),
   Vector Curves;
+- ``map_range_smooth``: Map Range (float) Smooth Step, Smoother Step
+  and Stepped, with From Min > From Max in some (mirrored), clamped to a
+  reversed To range;
+- ``map_range_vector``: Map Range (vector) Linear clamped, Stepped,
+  Smooth Step, Smoother Step on the UVs;
+- ``clamp_range``: Clamp of type Range with Min > Max (swapped) and with
+  Min < Max, and Min Max with Min > Max (the Max);
 - ``group``: one node group (Hue/Saturation and Math inside, a colour and
   a float input) used twice per material with different inputs, and a
   nested group.
@@ -65,7 +72,8 @@ import numpy as np
 import texture_scenes as ts
 
 # the kinds test_converters_cycles renders (and make_converter_refs.py makes)
-KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves")
+KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range")
+BENT = ("normal_coords",)   # the kinds on bent, tilted, smooth planes
 SAMPLES = 64   # Cycles samples per reference (pixel-centre sampling, suns: no noise but the AA filter's)
 
 
@@ -122,10 +130,10 @@ def _planes(scene, kind, colour_of):
         colour = colour_of(nt, k)
         colour, target = colour if isinstance(colour, tuple) else (colour, bsdf.inputs["Color"])
         nt.links.new(colour, target)
-        ob = ts._grid(f"Plane{k}", *((12, 12) if kind == "normal_coords" else (1, 1)), 2.4, 4.0)
+        ob = ts._grid(f"Plane{k}", *((12, 12) if kind in BENT else (1, 1)), 2.4, 4.0)
         ob.location = (x, 0.0, 0.0)
         ob.data.materials.append(mat)
-        if kind == "normal_coords":
+        if kind in BENT:
             _bend(ob, k)
         if kind == "uv_maps":
             # a second UV map, "Decals": the first rotated by 90 degrees and scaled 1.5
@@ -525,6 +533,82 @@ def _bend(ob, k):
     ob.rotation_euler = ((math.radians(25), 0.0, 0.0), (0.0, math.radians(-20), math.radians(35)))[k]
 
 
+def _map_range_node(nt, x, mode, lo_hi, to, data_type="FLOAT", clamp=False, steps=None):
+    """A Map Range node: x a socket, lo_hi (From Min, From Max), to (To Min, To Max)."""
+    node = nt.nodes.new("ShaderNodeMapRange")
+    node.data_type = data_type
+    node.interpolation_type = mode
+    node.clamp = clamp
+    idx = {s.identifier: i for i, s in enumerate(node.inputs)}
+    vec = data_type == "FLOAT_VECTOR"
+    keys = (("Vector", "From_Min_FLOAT3", "From_Max_FLOAT3", "To_Min_FLOAT3", "To_Max_FLOAT3", "Steps_FLOAT3") if vec
+            else ("Value", "From Min", "From Max", "To Min", "To Max", "Steps"))
+    nt.links.new(x, node.inputs[idx[keys[0]]])
+    for key, value in zip(keys[1:], (*lo_hi, *to, steps)):
+        if value is not None:
+            node.inputs[idx[key]].default_value = value
+    return node.outputs["Vector" if vec else "Result"]
+
+
+def _map_range_smooth(nt, k):
+    """Map Range (float) Smooth Step, Smoother Step, Stepped: plane 0 in
+    From order, plane 1 with From Min > From Max (Cycles mirrors the smooth
+    modes: 1 - smoothstep(max, min, x)) and a clamped, reversed To range."""
+    u, v = _uv(nt)
+    if k == 0:
+        r = _map_range_node(nt, u, "SMOOTHSTEP", (0.2, 0.8), (0.1, 0.9))
+        g = _map_range_node(nt, v, "SMOOTHERSTEP", (0.1, 0.7), (0.2, 0.8))
+        b = _map_range_node(nt, u, "STEPPED", (0.0, 1.0), (0.1, 0.7), steps=3.0)
+        return _rgb(nt, r, g, b)
+    r = _map_range_node(nt, u, "SMOOTHSTEP", (0.9, 0.1), (0.85, 0.15), clamp=True)
+    g = _map_range_node(nt, v, "SMOOTHERSTEP", (0.8, 0.3), (0.1, 0.8))
+    b = _map_range_node(nt, v, "STEPPED", (0.1, 0.9), (0.8, 0.2), clamp=True, steps=2.0)
+    return _rgb(nt, r, g, b)
+
+
+def _map_range_vector(nt, k):
+    """Map Range (vector) on the UVs: Linear clamped (plane 0: past its From
+    range in u), Stepped (plane 0's blue); Smooth Step, Smoother Step
+    (plane 1)."""
+    uv = nt.nodes.new("ShaderNodeTexCoord").outputs["UV"]
+
+    def xyz(vec):
+        sep = nt.nodes.new("ShaderNodeSeparateXYZ")
+        nt.links.new(vec, sep.inputs[0])
+        return sep.outputs["X"], sep.outputs["Y"], sep.outputs["Z"]
+
+    if k == 0:
+        lin = xyz(_map_range_node(nt, uv, "LINEAR", ((0.2, 0.1, 0.0), (0.6, 0.9, 1.0)),
+                                  ((0.1, 0.8, 0.0), (0.9, 0.2, 1.0)), "FLOAT_VECTOR", clamp=True))
+        step = xyz(_map_range_node(nt, uv, "STEPPED", ((0.0, 0.0, 0.0), (1.0, 1.0, 1.0)),
+                                   ((0.1, 0.1, 0.1), (0.8, 0.8, 0.8)), "FLOAT_VECTOR", steps=(3.0, 5.0, 1.0)))
+        return _rgb(nt, lin[0], lin[1], step[0])
+    smooth = xyz(_map_range_node(nt, uv, "SMOOTHSTEP", ((0.1, 0.9, 0.0), (0.9, 0.2, 1.0)),
+                                 ((0.1, 0.1, 0.0), (0.9, 0.8, 1.0)), "FLOAT_VECTOR", clamp=True))
+    smoother = xyz(_map_range_node(nt, uv, "SMOOTHERSTEP", ((0.3, 0.0, 0.0), (0.7, 1.0, 1.0)),
+                                   ((0.2, 0.2, 0.0), (0.7, 0.7, 1.0)), "FLOAT_VECTOR"))
+    return _rgb(nt, smooth[0], smooth[1], smoother[0])
+
+
+def _clamp_node(nt, x, kind, lo, hi):
+    node = nt.nodes.new("ShaderNodeClamp")
+    node.clamp_type = kind
+    nt.links.new(x, node.inputs["Value"])
+    node.inputs["Min"].default_value = lo
+    node.inputs["Max"].default_value = hi
+    return node.outputs[0]
+
+
+def _clamp_range(nt, k):
+    """Clamp Range with Min > Max (Cycles swaps them; plane 0) and Min < Max;
+    Min Max with Min > Max (the Max everywhere: plane 1's red)."""
+    u, v = _uv(nt)
+    if k == 0:
+        return _rgb(nt, _clamp_node(nt, u, "RANGE", 0.8, 0.3), _clamp_node(nt, v, "RANGE", 0.2, 0.6), 0.4)
+    return _rgb(nt, _clamp_node(nt, u, "MINMAX", 0.7, 0.35), _clamp_node(nt, v, "RANGE", 0.75, 0.25),
+                _lin(nt, u, 0.5, 0.2))
+
+
 def _inner_group():
     """A group: Colour out = Hue/Saturation(Colour in, Saturation = 0.5 + Amount)."""
     group = bpy.data.node_groups.get("LC Inner")
@@ -602,7 +686,9 @@ CHAINS = {"hue_sat": _hue_sat, "math": _math_chain, "vector_math": _vector_math,
           "map_range": _map_range, "procedural": _procedural,
           "coords": _coords, "uv_maps": _uv_maps, "bright_albedo": _bright_albedo,
           "math_edges": _math_edges, "normal_coords": _normal_coords, "rgb_to_bw": _rgb_to_bw,
-          "float_vector_curves": _float_vector_curves, "group": _group}
+          "float_vector_curves": _float_vector_curves, "group": _group,
+          "map_range_smooth": _map_range_smooth, "map_range_vector": _map_range_vector,
+          "clamp_range": _clamp_range}
 
 
 def build_scene(kind: str):

@@ -54,21 +54,41 @@ def test_unsupported_node_is_named(addon, kind):
 
 
 def test_unsupported_node_settings_are_named(addon):
-    """Settings of native nodes that are not evaluated natively: Map Range's
-    Smooth Step, Clamp's Range type (every Math / Vector Math operation and
-    Mix blend mode is native)."""
-    mat, nt, bsdf = _material("OddRange")
-    node = nt.nodes.new('ShaderNodeMapRange')
-    node.interpolation_type = 'SMOOTHSTEP'
-    nt.links.new(node.outputs[0], bsdf.inputs["Color"])
+    """Settings of native nodes that are not evaluated natively: a Normal
+    Map in object space (every Math / Vector Math operation, Mix blend
+    mode, Map Range interpolation and data type and Clamp type is native)."""
+    mat, nt, bsdf = _material("OddNormalMap")
+    node = nt.nodes.new('ShaderNodeNormalMap')
+    node.space = 'OBJECT'
+    nt.links.new(node.outputs[0], bsdf.inputs["Normal"])
     _, warnings = _convert(mat)
-    assert any("'OddRange'" in w and "SMOOTHSTEP" in w for w in warnings), warnings
-    mat, nt, bsdf = _material("OddClamp")
-    node = nt.nodes.new('ShaderNodeClamp')
-    node.clamp_type = 'RANGE'
-    nt.links.new(node.outputs[0], bsdf.inputs["Color"])
-    _, warnings = _convert(mat)
-    assert any("'OddClamp'" in w and "RANGE" in w for w in warnings), warnings
+    assert any("'OddNormalMap'" in w and node.name in w and "OBJECT" in w for w in warnings), warnings
+
+
+@pytest.mark.parametrize("kind, setting", [
+    ('ShaderNodeMapRange', {"interpolation_type": 'SMOOTHSTEP'}),
+    ('ShaderNodeMapRange', {"interpolation_type": 'SMOOTHERSTEP'}),
+    ('ShaderNodeMapRange', {"interpolation_type": 'STEPPED'}),
+    ('ShaderNodeMapRange', {"data_type": 'FLOAT_VECTOR'}),
+    ('ShaderNodeClamp', {"clamp_type": 'RANGE'})])
+def test_formerly_warned_nodes_are_native(addon, kind, setting):
+    """Map Range's modes and vector type and Clamp's Range become program operations, fed by the UVs,
+    without a warning or a bake (their values against Cycles:
+    test_converters_cycles)."""
+    mat, nt, bsdf = _material(f"Native{kind}")
+    node = nt.nodes.new(kind)
+    for key, value in setting.items():
+        setattr(node, key, value)
+    coords = nt.nodes.new('ShaderNodeTexCoord')
+    vin = next(s for s in node.inputs if s.enabled)     # (Value or Vector)
+    nt.links.new(coords.outputs["UV"], vin)
+    out = next(o for o in node.outputs if o.enabled and o.type in ('VALUE', 'VECTOR'))
+    nt.links.new(out, bsdf.inputs["Color"])
+    info, warnings = _convert(mat)
+    assert warnings == []
+    assert info.program is not None
+    kinds = {op.kind for op in info.program.ops}
+    assert kinds & {"map_range", "clamp"}, kinds
 
 
 def test_textured_material_becomes_a_program(addon):
