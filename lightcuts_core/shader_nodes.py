@@ -1024,7 +1024,8 @@ def _mapping(ctx, args, p):
     return out.astype(np.float32),
 
 
-# -- Map Range, Clamp (Cycles map_range.h, clamp.h) ------------------------------------------------
+# -- Map Range, Clamp, Vector Rotate, Normal (Cycles map_range.h, clamp.h,
+# vector_rotate.h, normal.h) ------------------------------------------------
 @_op("map_range", 1)
 def _map_range(ctx, args, p):
     """args value, from_min, from_max, to_min, to_max, steps (floats, or
@@ -1083,6 +1084,49 @@ def _clamp(ctx, args, p):
     if p.get("type") == "RANGE":
         lo, hi = np.minimum(lo, hi), np.maximum(lo, hi)
     return np.minimum(np.maximum(x, lo), hi).astype(np.float32),
+
+
+@_op("vector_rotate", 1)
+def _vector_rotate(ctx, args, p):
+    """args vector, center, axis, angle, rotation; params type AXIS_ANGLE |
+    X_AXIS | Y_AXIS | Z_AXIS | EULER_XYZ, invert (svm_node_vector_rotate).
+    Euler: R (v - c) + c with R = Rz Ry Rx (R^T when inverted); axis:
+    Rodrigues' rotation of v - c about the unit axis k by the angle a
+    (-a when inverted), v cos a + (k x v) sin a + k (k . v)(1 - cos a), + c;
+    a zero axis leaves v unchanged."""
+    n = ctx.n
+    v = _v(args[0], n).astype(np.float64)
+    c = _v(args[1], n).astype(np.float64) if args[1] is not None else np.zeros((n, 3))
+    d = v - c
+    kind = p["type"]
+    if kind == "EULER_XYZ":
+        r = _euler_matrix(_v(args[4], n).astype(np.float64) if args[4] is not None else np.zeros((n, 3)))
+        spec = "pji,pj->pi" if p.get("invert") else "pij,pj->pi"
+        return (np.einsum(spec, r, d) + c).astype(np.float32),
+    if kind in ("X_AXIS", "Y_AXIS", "Z_AXIS"):
+        axis = np.zeros((n, 3))
+        axis[:, "XYZ".index(kind[0])] = 1.0
+    else:
+        axis = _v(args[2], n).astype(np.float64)
+    length = np.linalg.norm(axis, axis=1, keepdims=True)
+    k = axis / np.where(length > 0, length, 1.0)
+    angle = _f(args[3], n).astype(np.float64)[:, None]
+    if p.get("invert"):
+        angle = -angle
+    cos, sin = np.cos(angle), np.sin(angle)
+    rotated = d * cos + np.cross(k, d) * sin + k * np.sum(k * d, axis=1, keepdims=True) * (1 - cos)
+    return np.where(length > 0, rotated + c, v).astype(np.float32),
+
+
+@_op("normal_dot", 1)
+def _normal_dot(ctx, args, p):
+    """The Normal node's Dot: d . normalize(n) with d its (unit) direction
+    (params direction) and n the Normal input (svm_node_normal)."""
+    d = np.asarray(p["direction"], np.float64)
+    d = d / max(float(np.linalg.norm(d)), 1e-30)
+    nrm = _v(args[0], ctx.n).astype(np.float64)
+    length = np.linalg.norm(nrm, axis=1)
+    return np.where(length > 0, (nrm @ d) / np.where(length > 0, length, 1.0), 0.0).astype(np.float32),
 
 
 # -- textures ------------------------------------------------------------------

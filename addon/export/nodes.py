@@ -17,7 +17,7 @@ nodes (vectorised in the core, Cycles' semantics):
   colour with every blend mode), Color Ramp, RGB Curves, Float Curve, Vector Curves,
   Separate/Combine XYZ and Color (RGB, HSV, HSL), RGB to BW, Invert, Hue/Saturation/Value,
   Bright/Contrast, Gamma, Clamp (Min Max, Range), Map Range (float and vector;
-  linear, stepped, smooth step, smoother step),
+  linear, stepped, smooth step, smoother step), Vector Rotate, Normal,
   Normal Map (tangent space), Bump, Reroute;
 - node groups, flattened as Cycles does (``_source``: into a Group node's
   tree at its Group Output, out at its Group Input; values converted at
@@ -815,6 +815,21 @@ class ProgramBuilder:
         return self.emit("map_range", [self.input(node, index[k], want) for k in keys],
                          {"data_type": node.data_type, "interpolation": node.interpolation_type,
                           "clamp": bool(node.clamp)})
+
+    def _n_ShaderNodeVectorRotate(self, node, sock, name, feeds):
+        # Cycles svm_node_vector_rotate: about Center, by an axis and angle or Euler XYZ
+        args = [self.input(node, k, 'vector') for k in ("Vector", "Center", "Axis")]
+        args += [self.input(node, "Angle", 'float'), self.input(node, "Rotation", 'vector')]
+        return self.emit("vector_rotate", args, {"type": node.rotation_type, "invert": bool(node.invert)})
+
+    def _n_ShaderNodeNormal(self, node, sock, name, feeds):
+        # Cycles svm_node_normal: Normal = the node's unit direction (its Normal
+        # output's value), Dot = direction . normalize(Normal input)
+        direction = [float(x) for x in node.outputs["Normal"].default_value]
+        if name == "Normal":
+            length = float(np.linalg.norm(direction))
+            return self.emit("const", [[x / length for x in direction] if length > 0 else [0.0, 0.0, 0.0]])
+        return self.emit("normal_dot", [self.input(node, "Normal", 'vector')], {"direction": direction})
 
     def _n_ShaderNodeNormalMap(self, node, sock, name, feeds):
         if node.space != 'TANGENT':

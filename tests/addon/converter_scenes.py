@@ -57,6 +57,11 @@ one variant per plane:
   Smooth Step, Smoother Step on the UVs;
 - ``clamp_range``: Clamp of type Range with Min > Max (swapped) and with
   Min < Max, and Min Max with Min > Max (the Max);
+- ``vector_rotate``: Vector Rotate of the UVs about a centre: axis and
+  angle, Z axis inverted (plane 0); X axis, Euler XYZ and Euler inverted
+  (plane 1);
+- ``normal_node``: the Normal node's Dot with the Geometry normal of the
+  bent planes (its direction tilted), and its Normal output as a colour;
 - ``group``: one node group (Hue/Saturation and Math inside, a colour and
   a float input) used twice per material with different inputs, and a
   nested group.
@@ -72,8 +77,8 @@ import numpy as np
 import texture_scenes as ts
 
 # the kinds test_converters_cycles renders (and make_converter_refs.py makes)
-KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range")
-BENT = ("normal_coords",)   # the kinds on bent, tilted, smooth planes
+KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node")
+BENT = ("normal_coords", "normal_node")   # the kinds on bent, tilted, smooth planes
 SAMPLES = 64   # Cycles samples per reference (pixel-centre sampling, suns: no noise but the AA filter's)
 
 
@@ -609,6 +614,52 @@ def _clamp_range(nt, k):
                 _lin(nt, u, 0.5, 0.2))
 
 
+def _vector_rotate(nt, k):
+    """Vector Rotate of the UVs (z = 0) about a centre: Axis Angle about a
+    tilted axis, Z axis inverted (plane 0); X axis, Euler XYZ, Euler XYZ
+    inverted (plane 1); the results' components as colours."""
+    uv = nt.nodes.new("ShaderNodeTexCoord").outputs["UV"]
+
+    def rot(kind, angle=None, axis=None, rotation=None, invert=False, center=(0.5, 0.5, 0.0)):
+        node = nt.nodes.new("ShaderNodeVectorRotate")
+        node.rotation_type = kind
+        node.invert = invert
+        nt.links.new(uv, node.inputs["Vector"])
+        node.inputs["Center"].default_value = center
+        if angle is not None:
+            node.inputs["Angle"].default_value = angle
+        if axis is not None:
+            node.inputs["Axis"].default_value = axis
+        if rotation is not None:
+            node.inputs["Rotation"].default_value = rotation
+        sep = nt.nodes.new("ShaderNodeSeparateXYZ")
+        nt.links.new(node.outputs[0], sep.inputs[0])
+        return sep.outputs["X"], sep.outputs["Y"], sep.outputs["Z"]
+
+    if k == 0:
+        a = rot("AXIS_ANGLE", 0.9, axis=(0.3, 0.2, 1.0))
+        b = rot("Z_AXIS", 0.6, invert=True, center=(0.2, 0.7, 0.0))
+        return _rgb(nt, _lin(nt, a[0], 0.6, 0.2), _lin(nt, b[1], 0.4, 0.25), _lin(nt, a[2], 1.0, 0.5))
+    a = rot("X_AXIS", 0.8, center=(0.0, 0.3, 0.0))
+    b = rot("EULER_XYZ", rotation=(0.4, -0.3, 0.7))
+    c = rot("EULER_XYZ", rotation=(0.4, -0.3, 0.7), invert=True)
+    return _rgb(nt, _lin(nt, a[2], 0.6, 0.4), _lin(nt, b[0], 0.6, 0.2), _lin(nt, c[1], 0.6, 0.2))
+
+
+def _normal_node(nt, k):
+    """The Normal node's Dot with the Geometry (shading) normal of the bent,
+    smooth planes (_planes), direction tilted per plane, and its Normal
+    output (a constant) scaled into the colour."""
+    geo = nt.nodes.new("ShaderNodeNewGeometry")
+    node = nt.nodes.new("ShaderNodeNormal")
+    node.outputs["Normal"].default_value = ((0.3, -0.5, 0.8), (-0.6, 0.2, 0.4))[k]
+    nt.links.new(geo.outputs["Normal"], node.inputs["Normal"])
+    sep = nt.nodes.new("ShaderNodeSeparateXYZ")
+    nt.links.new(node.outputs["Normal"], sep.inputs[0])
+    dot = node.outputs["Dot"]
+    return _rgb(nt, _lin(nt, dot, 0.45, 0.5), _lin(nt, sep.outputs["X"], 0.3, 0.5), _lin(nt, dot, -0.3, 0.5))
+
+
 def _inner_group():
     """A group: Colour out = Hue/Saturation(Colour in, Saturation = 0.5 + Amount)."""
     group = bpy.data.node_groups.get("LC Inner")
@@ -688,7 +739,7 @@ CHAINS = {"hue_sat": _hue_sat, "math": _math_chain, "vector_math": _vector_math,
           "math_edges": _math_edges, "normal_coords": _normal_coords, "rgb_to_bw": _rgb_to_bw,
           "float_vector_curves": _float_vector_curves, "group": _group,
           "map_range_smooth": _map_range_smooth, "map_range_vector": _map_range_vector,
-          "clamp_range": _clamp_range}
+          "clamp_range": _clamp_range, "vector_rotate": _vector_rotate, "normal_node": _normal_node}
 
 
 def build_scene(kind: str):

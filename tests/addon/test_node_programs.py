@@ -35,8 +35,8 @@ UNSUPPORTED = ['ShaderNodeTexVoronoi', 'ShaderNodeTexWave', 'ShaderNodeTexBrick'
                'ShaderNodeBlackbody', 'ShaderNodeWavelength', 'ShaderNodeTexSky',
                # (named by the same path; a test each since the issue 13 audit)
                'ShaderNodeTexGabor', 'ShaderNodeTexEnvironment', 'ShaderNodeTexIES', 'ShaderNodeBevel',
-               'ShaderNodeCameraData', 'ShaderNodeTangent', 'ShaderNodeWireframe', 'ShaderNodeVectorRotate',
-               'ShaderNodeVectorTransform', 'ShaderNodeNormal',
+               'ShaderNodeCameraData', 'ShaderNodeTangent', 'ShaderNodeWireframe',
+               'ShaderNodeVectorTransform',
                'ShaderNodeHairInfo', 'ShaderNodePointInfo', 'ShaderNodeParticleInfo', 'ShaderNodeLightFalloff',
                'ShaderNodeVolumeInfo']
 
@@ -70,9 +70,12 @@ def test_unsupported_node_settings_are_named(addon):
     ('ShaderNodeMapRange', {"interpolation_type": 'SMOOTHERSTEP'}),
     ('ShaderNodeMapRange', {"interpolation_type": 'STEPPED'}),
     ('ShaderNodeMapRange', {"data_type": 'FLOAT_VECTOR'}),
-    ('ShaderNodeClamp', {"clamp_type": 'RANGE'})])
+    ('ShaderNodeClamp', {"clamp_type": 'RANGE'}),
+    ('ShaderNodeVectorRotate', {"rotation_type": 'EULER_XYZ'}),
+    ('ShaderNodeNormal', {})])
 def test_formerly_warned_nodes_are_native(addon, kind, setting):
-    """Map Range's modes and vector type and Clamp's Range become program operations, fed by the UVs,
+    """Map Range's modes and vector type, Clamp's Range, Vector Rotate and
+    the Normal node (its Dot) become program operations, fed by the UVs,
     without a warning or a bake (their values against Cycles:
     test_converters_cycles)."""
     mat, nt, bsdf = _material(f"Native{kind}")
@@ -80,15 +83,16 @@ def test_formerly_warned_nodes_are_native(addon, kind, setting):
     for key, value in setting.items():
         setattr(node, key, value)
     coords = nt.nodes.new('ShaderNodeTexCoord')
-    vin = next(s for s in node.inputs if s.enabled)     # (Value or Vector)
+    vin = next(s for s in node.inputs if s.enabled)     # (Value, Vector or Normal)
     nt.links.new(coords.outputs["UV"], vin)
-    out = next(o for o in node.outputs if o.enabled and o.type in ('VALUE', 'VECTOR'))
+    out = next(o for o in node.outputs if o.enabled and o.type in ('VALUE', 'VECTOR') and
+               (kind != 'ShaderNodeNormal' or o.name == "Dot"))
     nt.links.new(out, bsdf.inputs["Color"])
     info, warnings = _convert(mat)
     assert warnings == []
     assert info.program is not None
     kinds = {op.kind for op in info.program.ops}
-    assert kinds & {"map_range", "clamp"}, kinds
+    assert kinds & {"map_range", "clamp", "vector_rotate", "normal_dot"}, kinds
 
 
 def test_textured_material_becomes_a_program(addon):
