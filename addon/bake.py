@@ -35,8 +35,11 @@ so the Render button does not bake: the operator ``lightcuts.bake_procedurals``
 (Render menu > Bake Lightcuts Procedurals) does it, and the engine's
 warnings name it for every socket still unbaked.
 
-Not baked (a warning names material, node and socket; the socket's own
-value is used): objects without a UV map, materials used by more than one
+An object without a UV map: the socket's average over the object
+(addon/bake_average.py: baked on a temporary layout of its faces), named in
+a warning with the material, node and socket. Not baked (a warning names
+material, node and socket; the socket's own value is used): materials used
+by more than one
 object (one image cannot hold several UV layouts), shader-typed outputs,
 nodes whose value depends on the ray or the view (NOT_BAKEABLE: Light Path,
 Fresnel, Layer Weight, Ambient Occlusion...), material previews.
@@ -49,6 +52,7 @@ import hashlib
 import bpy
 import numpy as np
 
+from . import bake_average
 from .export.nodes import bake_sources
 
 BAKE_RESOLUTION = 256
@@ -153,13 +157,27 @@ def bake_procedurals(scene, resolution=BAKE_RESOLUTION) -> tuple[int, list[str]]
                             f"{', '.join(sorted({n.name for n, _ in sources}))} are not baked (one image "
                             "cannot hold several UV layouts)")
             _invalidate(material)
+            bake_average.invalidate(material)
             continue
         ob = objects[0]
         if not ob.data.uv_layers:
-            warnings.append(f"Material '{mat_name}': object '{ob.name}' has no UV map; its nodes "
-                            f"{', '.join(sorted({n.name for n, _ in sources}))} are not baked")
+            # the average over the object instead (addon/bake_average.py)
             _invalidate(material)
+            keep = []
+            for node, out in sources:
+                value, why, now = bake_average.average_socket(scene, ob, material, node, out, _bake_one)
+                if value is None:
+                    warnings.append(f"Material '{mat_name}': object '{ob.name}' has no UV map; node "
+                                    f"'{node.name}' output '{out.name}' is not baked nor averaged ({why})")
+                    continue
+                keep.append(bake_average.PROPERTY + f"{node.name}:{out.identifier}")
+                baked += int(now)
+                warnings.append(f"Material '{mat_name}': object '{ob.name}' has no UV map; node '{node.name}' "
+                                f"output '{out.name}' is not baked: its average over the object, "
+                                f"({', '.join(f'{x:.4g}' for x in value)}), is used")
+            bake_average.invalidate(material, keep)
             continue
+        bake_average.invalidate(material)
         for node, out in sources:
             key = bake_key(node, out, ob.data, resolution)
             name = PREFIX + key

@@ -418,6 +418,14 @@ class ProgramBuilder:
                                      {"texture": idx, "interpolation": "Linear", "extension": "EXTEND",
                                       "footprint_attr": "uv:"}, varying=True)
             self.bake_sources.append((node, sock))
+            average = None if self.ignore_baked else _averaged_value(self.material, node, sock)
+            if average is not None:
+                # an object without a UV map: the socket's average over it (addon/bake_average.py)
+                self.problems.append(f"node '{node.name}' ({node.bl_idname}) is not supported"
+                                     + (f" (it feeds {feeds})" if feeds else "")
+                                     + f"; its object has no UV map to bake it on: using its average over the "
+                                     f"object, ({', '.join(f'{x:.4g}' for x in average)})")
+                return self.emit("const", [[average[0]] if sock.type == 'VALUE' else average])
         detail = f" {what}" if what else ""
         hint = " (Render > Bake Lightcuts Procedurals bakes it)" if sock is not None else ""
         self.problems.append(f"node '{node.name}' ({node.bl_idname}){detail} is not supported"
@@ -861,6 +869,14 @@ def _baked_image(material, node, sock):
     except ImportError:  # outside Blender
         return None
     return baked_image(material, node, sock)
+
+
+def _averaged_value(material, node, sock):
+    try:
+        from ..bake_average import stored_average
+    except ImportError:  # outside Blender
+        return None
+    return stored_average(material, node, sock)
 
 
 def bake_sources(material) -> list:
