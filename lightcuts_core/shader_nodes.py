@@ -23,8 +23,10 @@ Inputs of a program come from the hit (``Context``): ``attribute`` (a
 per-corner attribute interpolated with the hit's barycentrics: "uv:NAME",
 "color:NAME", "tangent:NAME" (xyz + sign), "generated", "object"),
 ``position``, ``normal`` (the interpolated shading normal), ``geo_normal``,
-``incoming`` (towards the viewer), and ``footprint`` (the ray's width at the
-hit, metres, for texture filtering).
+``incoming`` (towards the viewer), ``footprint`` (the ray's width at the
+hit, metres, for texture filtering), and ``camera_to_world`` (Cycles'
+camera space, for Vector Transform; the object's transform is the
+attribute "object_matrix", its 3 x 4 rows per corner).
 
 Programs are saved in the scene's ``.npz`` as JSON (``to_json`` /
 ``from_json``); images as arrays (textures.py).
@@ -113,8 +115,10 @@ class Context:
     """
 
     def __init__(self, n, position, normal, geo_normal, incoming, footprint, attribute_fn,
-                 gradient_fn=None, textures=()):
+                 gradient_fn=None, textures=(), camera_to_world=None):
         self.n = int(n)
+        # (4,4) Cycles' camera-to-world (Vector Transform's camera space); None = identity
+        self.camera_to_world = camera_to_world
         self.position = position
         self.normal = normal
         self.geo_normal = geo_normal
@@ -141,7 +145,7 @@ class Context:
     def shifted(self, offset: np.ndarray) -> "Context":
         """The same points moved by ``offset (P,3)`` along their surface."""
         ctx = Context(self.n, self.position + offset, self.normal, self.geo_normal, self.incoming,
-                      self.footprint, self._attribute_fn, self._gradient_fn, self.textures)
+                      self.footprint, self._attribute_fn, self._gradient_fn, self.textures, self.camera_to_world)
         ctx.offset = offset if self.offset is None else self.offset + offset
         return ctx
 
@@ -1127,6 +1131,93 @@ def _normal_dot(ctx, args, p):
     nrm = _v(args[0], ctx.n).astype(np.float64)
     length = np.linalg.norm(nrm, axis=1)
     return np.where(length > 0, (nrm @ d) / np.where(length > 0, length, 1.0), 0.0).astype(np.float32),
+
+
+OBJECT_MATRIX = "object_matrix"    # the per-corner attribute: rows of the object's 3 x 4 object-to-world
+
+
+def _object_to_world(v, kind, m, t):
+    """Object -> world of (P,3) v with the object's (P,3,3) m and (P,3) t
+    (Cycles' object_position_transform M v + t, object_dir_transform M v,
+    object_normal_transform normalize(M^-T v))."""
+    if kind == "POINT":
+        return np.einsum("pij,pj->pi", m, v) + t
+    if kind == "VECTOR":
+        return np.einsum("pij,pj->pi", m, v)
+    return _unit(np.einsum("pji,pj->pi", _safe_inv(m), v))
+
+
+def _world_to_object(v, kind, m, t):
+    """World -> object (object_inverse_*_transform: M^-1 (v - t), M^-1 v,
+    normalize(M^T v))."""
+    if kind == "POINT":
+        return np.einsum("pij,pj->pi", _safe_inv(m), v - t)
+    if kind == "VECTOR":
+        return np.einsum("pij,pj->pi", _safe_inv(m), v)
+    return _unit(np.einsum("pji,pj->pi", m, v))
+
+
+def _safe_inv(m):
+    det = np.linalg.det(m)
+    ok = np.abs(det) > 1e-30
+    out = np.zeros_like(m)
+    if ok.any():
+        out[ok] = np.linalg.inv(m[ok])
+    return out
+
+
+def _unit(v):
+    length = np.linalg.norm(v, axis=1, keepdims=True)
+    return np.where(length > 0, v / np.where(length > 0, length, 1.0), 0.0)
+
+
+@_op("vector_transform", 1)
+def _vector_transform(ctx, args, p):
+    """args vector; params type POINT | VECTOR | NORMAL, convert_from,
+    convert_to WORLD | OBJECT | CAMERA (svm_node_vector_transform). With C
+    the camera-to-world (ctx.camera_to_world, Cycles' cameratoworld):
+    world -> camera C^-1 (v - c), C^-1 v, normalize(C^T v); camera ->
+    world C v + c, C v, normalize(C^-T v); object spaces through the
+    attribute OBJECT_MATRIX (_object_to_world, _world_to_object); from a
+    space to itself: unchanged. Camera -> object goes through world, object
+    -> camera too."""
+    n = ctx.n
+    v = _v(args[0], n).astype(np.float64)
+    kind, src, dst = p["type"], p["convert_from"], p["convert_to"]
+    cam = np.eye(4) if ctx.camera_to_world is None else np.asarray(ctx.camera_to_world, np.float64)
+    c3, c = cam[:3, :3], cam[:3, 3]
+    c3_inv = np.linalg.inv(c3)
+
+    def obj():
+        a = np.asarray(ctx.attribute(OBJECT_MATRIX), np.float64)
+        if a.ndim != 2 or a.shape[1] != 12:      # (not exported: object space taken as world space)
+            return np.broadcast_to(np.eye(3), (n, 3, 3)), np.zeros((n, 3))
+        a = a.reshape(n, 3, 4)
+        return a[:, :, :3], a[:, :, 3]
+
+    def to_camera(x):
+        if kind == "NORMAL":
+            return _unit(x @ c3)                     # normalize(C^T x)
+        return (x - c) @ c3_inv.T if kind == "POINT" else x @ c3_inv.T
+
+    def from_camera(x):
+        if kind == "NORMAL":
+            return _unit(x @ c3_inv)                 # normalize(C^-T x)
+        return x @ c3.T + c if kind == "POINT" else x @ c3.T
+
+    if src == dst:
+        out = v
+    elif src == "WORLD":
+        out = to_camera(v) if dst == "CAMERA" else _world_to_object(v, kind, *obj())
+    elif src == "CAMERA":
+        out = from_camera(v)
+        if dst == "OBJECT":
+            out = _world_to_object(out, kind, *obj())
+    else:
+        out = _object_to_world(v, kind, *obj())
+        if dst == "CAMERA":
+            out = to_camera(out)
+    return np.nan_to_num(out, nan=0.0, posinf=0.0, neginf=0.0).astype(np.float32),
 
 
 # -- textures ------------------------------------------------------------------

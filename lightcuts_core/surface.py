@@ -536,6 +536,22 @@ def gradient_table(scene, name: str) -> np.ndarray | None:
     return table
 
 
+def cycles_camera_to_world(scene) -> np.ndarray:
+    """(4,4) Cycles' cameratoworld (blender/camera.cpp blender_camera_matrix):
+    the camera's unscaled matrix times the flip to Cycles' camera axes,
+    diag(1, 1, -1) (Blender's camera looks down -z, Cycles' down +z); for
+    panoramas the rows (0, -1, 0), (0, 0, 1), (-1, 0, 0) (looking down +x),
+    the mirror ball's (1, 0, 0), (0, 0, 1), (0, 1, 0)."""
+    flip = np.eye(4)
+    if scene.camera_type == "PANO":
+        rows = ((1, 0, 0), (0, 0, 1), (0, 1, 0)) if scene.camera_panorama_type == "MIRRORBALL" else \
+            ((0, -1, 0), (0, 0, 1), (-1, 0, 0))
+        flip[:3, :3] = rows
+    else:
+        flip[2, 2] = -1.0
+    return np.asarray(scene.camera_to_world, np.float64) @ flip
+
+
 def _context(scene, hit: SurfaceHit, rows: np.ndarray) -> "shader_nodes.Context":
     """The shader_nodes.Context of the hits ``rows``: per-corner attributes
     interpolated at the hit, (1-u-v) a0 + u a1 + v a2, and their gradients
@@ -561,4 +577,4 @@ def _context(scene, hit: SurfaceHit, rows: np.ndarray) -> "shader_nodes.Context"
     return shader_nodes.Context(
         rows.size, np.asarray(hit.position, np.float32)[rows], np.asarray(hit.normal, np.float32)[rows],
         np.asarray(hit.geo_normal, np.float32)[rows], -np.asarray(hit.direction, np.float32)[rows],
-        footprint, attribute, gradient, scene.textures)
+        footprint, attribute, gradient, scene.textures, cycles_camera_to_world(scene))

@@ -19,6 +19,7 @@ import dataclasses
 import math
 
 import numpy as np
+from lightcuts_core.shader_nodes import OBJECT_MATRIX
 
 GEOMETRY_TYPES = {'MESH', 'CURVE', 'SURFACE', 'FONT', 'META'}
 # Objects with nothing to draw: no warning.
@@ -114,6 +115,8 @@ def attribute_channels(name: str) -> int:
         return 2
     if name.startswith(("color:", "tangent:", "attr:")):
         return 4
+    if name == OBJECT_MATRIX:
+        return 12
     return 3
 
 
@@ -199,6 +202,9 @@ def _read_attributes(mesh, names, corner_vert, loop_start, loop_total, positions
                 value = _corner_values(attr, corner_vert, loop_start, loop_total, n_loop)
         elif name == "object":
             value = positions[corner_vert]
+        elif name == OBJECT_MATRIX:
+            # (filled per instance by assemble / export_meshes: the object's transform)
+            value = np.zeros((n_loop, 12), np.float32)
         elif name == "object_normal" and corner_normals is not None:
             value = corner_normals            # (object space: Texture Coordinate > Normal)
         elif name == "generated":
@@ -333,6 +339,10 @@ def assemble(raws: list, matrices: np.ndarray | None = None):
             elif name.startswith("tangent:") and matrices is not None:
                 a = a.copy()
                 a[:, :3] = a[:, :3] @ np.asarray(matrices[i], np.float32)[:3, :3].T
+            elif name == OBJECT_MATRIX:
+                # the rows of the object's 3 x 4 transform (identity in object space)
+                m = np.eye(4) if matrices is None else np.asarray(matrices[i])
+                a = np.broadcast_to(np.asarray(m[:3, :4], np.float32).ravel(), (n_l[i], 12))
             parts.append(a[:, :c] if a.shape[1] >= c else np.pad(a, ((0, 0), (0, c - a.shape[1]))))
         flat = np.concatenate(parts) if len(parts) > 1 else parts[0]
         tri_attrs[name] = np.take(flat, tri_loops, axis=0)  # (T,3,C)
@@ -577,6 +587,8 @@ def export_meshes(depsgraph, material_table, extra_attributes=()) -> MeshExport:
                 if name.startswith("tangent:"):  # directions: by each instance's matrix
                     out_a[..., :3] = np.einsum("kij,ktcj->ktci", mats_k[:, :3, :3], out_a[..., :3])
                     _normalise_rows(out_a[..., :3])
+                elif name == OBJECT_MATRIX:      # each instance's own transform
+                    out_a[:] = mats_k[:, None, None, :3, :4].reshape(k, 1, 1, 12)
             offset += k * t
             degenerate += local.degenerate * k
             parts_o.append(np.repeat(np.array(groups[key][2], np.int32), t))

@@ -17,8 +17,8 @@ nodes (vectorised in the core, Cycles' semantics):
   colour with every blend mode), Color Ramp, RGB Curves, Float Curve, Vector Curves,
   Separate/Combine XYZ and Color (RGB, HSV, HSL), RGB to BW, Invert, Hue/Saturation/Value,
   Bright/Contrast, Gamma, Clamp (Min Max, Range), Map Range (float and vector;
-  linear, stepped, smooth step, smoother step), Vector Rotate, Normal,
-  Normal Map (tangent space), Bump, Reroute;
+  linear, stepped, smooth step, smoother step), Vector Rotate, Vector
+  Transform, Normal, Normal Map (tangent space), Bump, Reroute;
 - node groups, flattened as Cycles does (``_source``: into a Group node's
   tree at its Group Output, out at its Group Input; values converted at
   the group's sockets; nodes memoised per group instance). A group with a
@@ -829,6 +829,17 @@ class ProgramBuilder:
         args = [self.input(node, k, 'vector') for k in ("Vector", "Center", "Axis")]
         args += [self.input(node, "Angle", 'float'), self.input(node, "Rotation", 'vector')]
         return self.emit("vector_rotate", args, {"type": node.rotation_type, "invert": bool(node.invert)})
+
+    def _n_ShaderNodeVectorTransform(self, node, sock, name, feeds):
+        # Cycles svm_node_vector_transform: Point, Vector, Normal between world,
+        # object (the instance's transform, the attribute OBJECT_MATRIX) and
+        # camera space (Cycles' camera axes: shader_nodes.Context.camera_to_world)
+        src, dst = node.convert_from, node.convert_to
+        if 'OBJECT' in (src, dst) and src != dst:
+            self.attributes.add(shader_nodes.OBJECT_MATRIX)
+        return self.emit("vector_transform", [self.input(node, "Vector", 'vector')],
+                         {"type": node.vector_type, "convert_from": src, "convert_to": dst},
+                         varying=src != dst)
 
     def _n_ShaderNodeNormal(self, node, sock, name, feeds):
         # Cycles svm_node_normal: Normal = the node's unit direction (its Normal

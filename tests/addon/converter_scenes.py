@@ -62,6 +62,12 @@ one variant per plane:
   (plane 1);
 - ``normal_node``: the Normal node's Dot with the Geometry normal of the
   bent planes (its direction tilted), and its Normal output as a colour;
+- ``vector_transform``: Vector Transform on bent, tilted, non-uniformly
+  scaled planes: the Geometry position World -> Object (Point) and its
+  normal World -> Object (Normal), a vector Object -> Camera (plane 0);
+  the position World -> Camera (Point), a normal Camera -> World, the
+  Texture Coordinate's object-space Normal Object -> World, a point
+  Camera -> Object (plane 1);
 - ``group``: one node group (Hue/Saturation and Math inside, a colour and
   a float input) used twice per material with different inputs, and a
   nested group.
@@ -77,8 +83,8 @@ import numpy as np
 import texture_scenes as ts
 
 # the kinds test_converters_cycles renders (and make_converter_refs.py makes)
-KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node")
-BENT = ("normal_coords", "normal_node")   # the kinds on bent, tilted, smooth planes
+KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform")
+BENT = ("normal_coords", "normal_node", "vector_transform")   # the kinds on bent, tilted, smooth planes
 SAMPLES = 64   # Cycles samples per reference (pixel-centre sampling, suns: no noise but the AA filter's)
 
 
@@ -140,6 +146,8 @@ def _planes(scene, kind, colour_of):
         ob.data.materials.append(mat)
         if kind in BENT:
             _bend(ob, k)
+        if kind == "vector_transform":
+            ob.scale = (0.9, 0.75, 0.6)        # (normals: by the inverse transpose)
         if kind == "uv_maps":
             # a second UV map, "Decals": the first rotated by 90 degrees and scaled 1.5
             uv = ob.data.uv_layers["UVMap"].uv
@@ -660,6 +668,37 @@ def _normal_node(nt, k):
     return _rgb(nt, _lin(nt, dot, 0.45, 0.5), _lin(nt, sep.outputs["X"], 0.3, 0.5), _lin(nt, dot, -0.3, 0.5))
 
 
+def _vector_transform(nt, k):
+    """Vector Transform (Cycles' svm_node_vector_transform) between world,
+    object and camera space, its components into the colour."""
+    geo = nt.nodes.new("ShaderNodeNewGeometry")
+
+    def vt(kind, src, dst, vec):
+        node = nt.nodes.new("ShaderNodeVectorTransform")
+        node.vector_type, node.convert_from, node.convert_to = kind, src, dst
+        if isinstance(vec, tuple):
+            node.inputs["Vector"].default_value = vec
+        else:
+            nt.links.new(vec, node.inputs["Vector"])
+        sep = nt.nodes.new("ShaderNodeSeparateXYZ")
+        nt.links.new(node.outputs[0], sep.inputs[0])
+        return sep.outputs["X"], sep.outputs["Y"], sep.outputs["Z"]
+
+    if k == 0:
+        p = vt("POINT", "WORLD", "OBJECT", geo.outputs["Position"])
+        n = vt("NORMAL", "WORLD", "OBJECT", geo.outputs["Normal"])
+        d = vt("VECTOR", "OBJECT", "CAMERA", (0.3, 0.5, 0.8))
+        g = _math(nt, "ADD", _lin(nt, n[1], 0.3, 0.45), _math(nt, "MULTIPLY", d[2], 0.1))
+        return _rgb(nt, _lin(nt, p[0], 0.3, 0.5), g, _lin(nt, p[1], 0.15, 0.5))
+    p = vt("POINT", "WORLD", "CAMERA", geo.outputs["Position"])
+    n = vt("NORMAL", "CAMERA", "WORLD", (0.2, 0.3, -1.0))
+    on = vt("NORMAL", "OBJECT", "WORLD", nt.nodes.new("ShaderNodeTexCoord").outputs["Normal"])
+    q = vt("POINT", "CAMERA", "OBJECT", (0.3, -0.2, -5.0))
+    r = _math(nt, "ADD", _lin(nt, p[0], 0.12, 0.45), _math(nt, "MULTIPLY", n[1], 0.1))
+    g = _math(nt, "ADD", _lin(nt, p[2], 0.06, 0.75), _math(nt, "MULTIPLY", q[0], 0.05))
+    return _rgb(nt, r, g, _lin(nt, on[1], 0.4, 0.5))
+
+
 def _inner_group():
     """A group: Colour out = Hue/Saturation(Colour in, Saturation = 0.5 + Amount)."""
     group = bpy.data.node_groups.get("LC Inner")
@@ -739,7 +778,8 @@ CHAINS = {"hue_sat": _hue_sat, "math": _math_chain, "vector_math": _vector_math,
           "math_edges": _math_edges, "normal_coords": _normal_coords, "rgb_to_bw": _rgb_to_bw,
           "float_vector_curves": _float_vector_curves, "group": _group,
           "map_range_smooth": _map_range_smooth, "map_range_vector": _map_range_vector,
-          "clamp_range": _clamp_range, "vector_rotate": _vector_rotate, "normal_node": _normal_node}
+          "clamp_range": _clamp_range, "vector_rotate": _vector_rotate, "normal_node": _normal_node,
+          "vector_transform": _vector_transform}
 
 
 def build_scene(kind: str):

@@ -36,7 +36,6 @@ UNSUPPORTED = ['ShaderNodeTexVoronoi', 'ShaderNodeTexWave', 'ShaderNodeTexBrick'
                # (named by the same path; a test each since the issue 13 audit)
                'ShaderNodeTexGabor', 'ShaderNodeTexEnvironment', 'ShaderNodeTexIES', 'ShaderNodeBevel',
                'ShaderNodeCameraData', 'ShaderNodeTangent', 'ShaderNodeWireframe',
-               'ShaderNodeVectorTransform',
                'ShaderNodeHairInfo', 'ShaderNodePointInfo', 'ShaderNodeParticleInfo', 'ShaderNodeLightFalloff',
                'ShaderNodeVolumeInfo']
 
@@ -72,10 +71,11 @@ def test_unsupported_node_settings_are_named(addon):
     ('ShaderNodeMapRange', {"data_type": 'FLOAT_VECTOR'}),
     ('ShaderNodeClamp', {"clamp_type": 'RANGE'}),
     ('ShaderNodeVectorRotate', {"rotation_type": 'EULER_XYZ'}),
-    ('ShaderNodeNormal', {})])
+    ('ShaderNodeNormal', {}),
+    ('ShaderNodeVectorTransform', {"convert_from": 'CAMERA', "convert_to": 'OBJECT'})])
 def test_formerly_warned_nodes_are_native(addon, kind, setting):
-    """Map Range's modes and vector type, Clamp's Range, Vector Rotate and
-    the Normal node (its Dot) become program operations, fed by the UVs,
+    """Map Range's modes and vector type, Clamp's Range, Vector Rotate,
+    Vector Transform and the Normal node (its Dot) become program operations, fed by the UVs,
     without a warning or a bake (their values against Cycles:
     test_converters_cycles)."""
     mat, nt, bsdf = _material(f"Native{kind}")
@@ -92,7 +92,9 @@ def test_formerly_warned_nodes_are_native(addon, kind, setting):
     assert warnings == []
     assert info.program is not None
     kinds = {op.kind for op in info.program.ops}
-    assert kinds & {"map_range", "clamp", "vector_rotate", "normal_dot"}, kinds
+    assert kinds & {"map_range", "clamp", "vector_rotate", "normal_dot", "vector_transform"}, kinds
+    if kind == 'ShaderNodeVectorTransform':
+        assert "object_matrix" in info.program.attributes
 
 
 def test_textured_material_becomes_a_program(addon):
@@ -236,3 +238,43 @@ def test_node_group_with_an_unsupported_node_is_named_and_baked_as_a_whole(addon
     assert bake_key(group, group.outputs[0], mesh) == key
     noise.inputs["Scale"].default_value = 9.0
     assert bake_key(group, group.outputs[0], mesh) != key
+
+
+@pytest.mark.parametrize("shared_mesh", [False, True])
+def test_vector_transform_reads_each_instance_transform(empty_scene, shared_mesh):
+    """Vector Transform's object space is each instance's own transform:
+    the exported attribute object_matrix of every triangle holds the rows
+    of its object's 3 x 4 matrix_world, for objects drawn once (one batch)
+    and for a mesh drawn twice (instanced: transformed per instance)."""
+    from lightcuts_addon.export.scene import export_scene
+    scene = empty_scene
+    mat, nt, bsdf = _material("ToObject")
+    geo = nt.nodes.new('ShaderNodeNewGeometry')
+    vt = nt.nodes.new('ShaderNodeVectorTransform')
+    vt.vector_type, vt.convert_from, vt.convert_to = 'POINT', 'WORLD', 'OBJECT'
+    nt.links.new(geo.outputs["Position"], vt.inputs["Vector"])
+    nt.links.new(vt.outputs[0], bsdf.inputs["Color"])
+    bpy.ops.mesh.primitive_plane_add(size=2)
+    a = bpy.context.object
+    a.data.materials.append(mat)
+    b = a.copy()
+    if not shared_mesh:
+        b.data = a.data.copy()
+    scene.collection.objects.link(b)
+    a.location, a.rotation_euler, a.scale = (1.0, 2.0, 0.5), (0.3, 0.0, 0.7), (1.0, 2.0, 0.5)
+    b.location, b.rotation_euler, b.scale = (-3.0, 0.0, 1.0), (0.0, -0.4, 0.2), (0.7, 0.7, 1.5)
+    cam = bpy.data.objects.new("Cam", bpy.data.cameras.new("Cam"))
+    cam.location = (0, 0, 9)
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    scene.collection.objects.link(bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", 'SUN')))
+    bpy.context.view_layer.update()
+    result = export_scene(bpy.context.evaluated_depsgraph_get())
+    lc = result.scene
+    rows = lc.corner_attributes["object_matrix"]                       # (T,3,12)
+    names = [lc.object_names[i] for i in lc.tri_object]
+    for ob in (a, b):
+        mine = np.array([n == ob.name for n in names])
+        assert mine.sum() == 2
+        want = np.array(ob.matrix_world, np.float32)[:3, :4].ravel()
+        np.testing.assert_allclose(rows[mine].reshape(-1, 12), np.broadcast_to(want, (6, 12)), atol=1e-5)
