@@ -35,12 +35,12 @@ so the Render button does not bake: the operator ``lightcuts.bake_procedurals``
 (Render menu > Bake Lightcuts Procedurals) does it, and the engine's
 warnings name it for every socket still unbaked.
 
-An object without a UV map: the socket's average over the object
-(addon/bake_average.py: baked on a temporary layout of its faces), named in
-a warning with the material, node and socket. Not baked (a warning names
-material, node and socket; the socket's own value is used): materials used
-by more than one
-object (one image cannot hold several UV layouts), shader-typed outputs,
+An object without a UV map, and a material used by more than one object
+(one image cannot hold several UV layouts): the socket's average over the
+material's objects (addon/bake_average.py: baked on a temporary layout of
+their faces), named in a warning with the material, node and socket. Not
+baked (a warning names material, node and socket; the socket's own value
+is used): shader-typed outputs,
 nodes whose value depends on the ray or the view (NOT_BAKEABLE: Light Path,
 Fresnel, Layer Weight, Ambient Occlusion...), material previews.
 """
@@ -152,28 +152,26 @@ def bake_procedurals(scene, resolution=BAKE_RESOLUTION) -> tuple[int, list[str]]
         sources = [(n, o) for n, o in bake_sources(material) if n.bl_idname not in NOT_BAKEABLE]
         if not sources:
             continue
-        if len(objects) > 1:
-            warnings.append(f"Material '{mat_name}': used by {len(objects)} objects; its nodes "
-                            f"{', '.join(sorted({n.name for n, _ in sources}))} are not baked (one image "
-                            "cannot hold several UV layouts)")
-            _invalidate(material)
-            bake_average.invalidate(material)
-            continue
         ob = objects[0]
-        if not ob.data.uv_layers:
-            # the average over the object instead (addon/bake_average.py)
+        if len(objects) > 1 or not ob.data.uv_layers:
+            # the average over the objects instead (addon/bake_average.py)
+            why = (f"used by {len(objects)} objects (one image cannot hold several UV layouts)"
+                   if len(objects) > 1 else f"object '{ob.name}' has no UV map")
+            if len(objects) > bake_average.MAX_OBJECTS:
+                why += f"; averaged over its {bake_average.MAX_OBJECTS} largest"
             _invalidate(material)
             keep = []
             for node, out in sources:
-                value, why, now = bake_average.average_socket(scene, ob, material, node, out, _bake_one)
+                value, fail, now = bake_average.average_socket(scene, objects, material, node, out, _bake_one,
+                                                               why)
                 if value is None:
-                    warnings.append(f"Material '{mat_name}': object '{ob.name}' has no UV map; node "
-                                    f"'{node.name}' output '{out.name}' is not baked nor averaged ({why})")
+                    warnings.append(f"Material '{mat_name}': {why}; node '{node.name}' output '{out.name}' is "
+                                    f"not baked nor averaged ({fail})")
                     continue
                 keep.append(bake_average.PROPERTY + f"{node.name}:{out.identifier}")
                 baked += int(now)
-                warnings.append(f"Material '{mat_name}': object '{ob.name}' has no UV map; node '{node.name}' "
-                                f"output '{out.name}' is not baked: its average over the object, "
+                warnings.append(f"Material '{mat_name}': {why}; node '{node.name}' output '{out.name}' is not "
+                                f"baked: its average over the object{'s' if len(objects) > 1 else ''}, "
                                 f"({', '.join(f'{x:.4g}' for x in value)}), is used")
             bake_average.invalidate(material, keep)
             continue

@@ -1,9 +1,11 @@
-"""The average of a socket over an object without a UV map (issue 13,
-section 2: "Without UVs: the average ..., with a warning that names the
-material, node and socket").
+"""The average of a socket over the objects of a material that cannot be
+baked over UVs (issue 13, section 2: "Without UVs: the average ..., with
+a warning that names the material, node and socket"): an object without a
+UV map, or a material used by several objects (one image cannot hold
+their UV layouts).
 
-A bake needs UVs to place its texels; an object without a UV map gets a
-temporary one for the bake only: each polygon its own cell of a k x k grid
+A bake needs UVs to place its texels; each object gets a temporary UV map
+for the bake only: each polygon its own cell of a k x k grid
 (k = ceil(sqrt(faces))), s x s texels per cell, its corners on a circle
 inside the cell (any triangulation of a polygon by its own corners stays
 inside a convex image of it). Blender's Cycles bakes the socket's value
@@ -15,15 +17,17 @@ are uniform over t (an affine map), so
 
 with m_t the mean of the texels inside t's image (the texel nearest its
 centroid when none is) and A_t t's world-space area (the object's
-transform applied). The temporary UV map is removed after the bake, the
+transform applied), summed over the material's objects (its MAX_OBJECTS
+largest when it has more: one bake each). The temporary UV
+map is removed after the bake (the mesh's own active UV maps restored), the
 image too; the value is kept on the material (an ID property per node and
 output, with the key of the node sub-graph, mesh and transform it was made
 for) and read by addon/export/nodes.py in place of the socket's own value.
 
 Not averaged (named in the bake's warning, the socket's own value used):
-a sub-graph that reads UV coordinates (Cycles renders it with UV (0, 0, 0)
-on an object without a UV map; the temporary layout would stand in for
-them), a mesh of more than MAX_RESOLUTION^2 faces.
+a sub-graph that reads UV coordinates (the temporary layout would stand in
+for them; Cycles renders it with UV (0, 0, 0) on an object without a UV
+map), a mesh of more than MAX_RESOLUTION^2 faces.
 """
 
 from __future__ import annotations
@@ -37,6 +41,7 @@ import numpy as np
 PROPERTY = "lightcuts_average:"        # + node name + ":" + output identifier
 LAYOUT_UV = "LC average layout"
 MAX_RESOLUTION = 2048
+MAX_OBJECTS = 16                       # objects baked per average (largest first: largest())
 TEXELS_PER_CELL = 64                   # s for a mesh of few faces (at most 512 / k)
 # nodes that read the UV map (the active render one when unnamed)
 _UV_READERS = {'ShaderNodeUVMap', 'ShaderNodeNormalMap', 'ShaderNodeTangent', 'ShaderNodeAttribute'}
@@ -149,29 +154,73 @@ def world_areas(positions, tri_vert, matrix):
     return 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
 
 
-def average_key(node, out, ob) -> str:
+def average_key(node, out, objects) -> str:
     from .bake import bake_key
-    h = hashlib.sha1(bake_key(node, out, ob.data, 0).encode())
-    h.update(np.array(ob.matrix_world, np.float64).tobytes())
+    h = hashlib.sha1()
+    for ob in objects:
+        h.update(bake_key(node, out, ob.data, 0).encode())
+        h.update(np.array(ob.matrix_world, np.float64).tobytes())
     return h.hexdigest()[:16]
 
 
-def average_socket(scene, ob, material, node, out, bake_one):
+def average_socket(scene, objects, material, node, out, bake_one, why=""):
     """([r, g, b] or None, reason if None, baked now) of the socket over
-    ``ob`` (a mesh object without a UV map). bake_one: addon/bake.py's
-    _bake_one."""
+    ``objects`` (the mesh objects that use the material), area-weighted over
+    all their faces; ``why`` (the reason it is not baked over UVs) is kept
+    for nodes.py's warning. bake_one: addon/bake.py's _bake_one."""
     if reads_uvs(node):
         return None, "it reads UV coordinates", False
-    mesh = ob.data
-    fit = layout(len(mesh.polygons))
-    if fit is None:
+    objects = largest(objects)
+    fits = [layout(len(ob.data.polygons)) for ob in objects]
+    if any(fit is None for fit in fits):
         return None, f"more than {MAX_RESOLUTION ** 2} faces", False
     name = _key(material, node, out)
-    key = average_key(node, out, ob)
+    key = average_key(node, out, objects)
     prop = material.get(name)
     if prop is not None and prop.get("key") == key:
         material[name]["valid"] = True
         return [float(x) for x in prop["value"]], None, False
+    total, weight = np.zeros(3), 0.0
+    for ob, fit in zip(objects, fits):
+        part = _object_sums(scene, ob, fit, material, node, out, bake_one)
+        if isinstance(part, str):
+            return None, part, False
+        total += part[0]
+        weight += part[1]
+    if not weight > 0:
+        return None, "its faces have no area", False
+    value = [float(x) for x in total / weight]                  # sum_t A_t m_t / sum_t A_t
+    material[name] = {"key": key, "value": value, "valid": True, "why": why}
+    return value, None, True
+
+
+def largest(objects, limit=None):
+    """The ``limit`` (MAX_OBJECTS) objects of largest world-space area
+    (object-space face areas times |det M|^(2/3)), all when fewer: one bake
+    per object, so a material on hundreds of objects is averaged over a
+    sample of them."""
+    limit = MAX_OBJECTS if limit is None else limit
+    if len(objects) <= limit:
+        return list(objects)
+
+    def area(ob):
+        a = np.empty(len(ob.data.polygons), np.float64)
+        ob.data.polygons.foreach_get("area", a)
+        return float(a.sum()) * abs(np.linalg.det(np.array(ob.matrix_world)[:3, :3])) ** (2 / 3)
+
+    return sorted(objects, key=area, reverse=True)[:limit]
+
+
+def stored_reason(material, node, out) -> str:
+    prop = material.get(_key(material, node, out)) if material is not None else None
+    return str(prop.get("why", "")) if prop is not None else ""
+
+
+def _object_sums(scene, ob, fit, material, node, out, bake_one):
+    """(sum_t A_t m_t (3,), sum_t A_t) over ob's triangles, or the reason
+    it failed (a str). The mesh's UV maps (active, active render) are
+    restored after the bake."""
+    mesh = ob.data
     k, s, res = fit
     n_poly, n_loop = len(mesh.polygons), len(mesh.loops)
     loop_start = np.empty(n_poly, np.int64)
@@ -179,16 +228,18 @@ def average_socket(scene, ob, material, node, out, bake_one):
     mesh.polygons.foreach_get("loop_start", loop_start)
     mesh.polygons.foreach_get("loop_total", loop_total)
     uv = layout_uvs(loop_start, loop_total, k, s)
+    active = mesh.uv_layers.active.name if mesh.uv_layers.active is not None else None
+    render = next((u.name for u in mesh.uv_layers if u.active_render), None)
     layer = mesh.uv_layers.new(name=LAYOUT_UV)
     if layer is None:
-        return None, "a UV map could not be added", False
+        return "a UV map could not be added"
     try:
         layer.uv.foreach_set("vector", (uv / res).astype(np.float32).ravel())
         mesh.uv_layers.active = layer
         layer.active_render = True
-        image = bake_one(scene, ob, material, node, out, "LC average " + key, res)
+        image = bake_one(scene, ob, material, node, out, "LC average " + ob.name, res)
         if image is None:
-            return None, "the bake failed", False
+            return "the bake failed"
         try:
             pixels = np.empty(res * res * 4, np.float32)
             image.pixels.foreach_get(pixels)
@@ -196,6 +247,10 @@ def average_socket(scene, ob, material, node, out, bake_one):
             bpy.data.images.remove(image)
     finally:
         mesh.uv_layers.remove(mesh.uv_layers[LAYOUT_UV])
+        if active is not None:
+            mesh.uv_layers.active = mesh.uv_layers[active]
+        if render is not None:
+            mesh.uv_layers[render].active_render = True
     pixels = pixels.reshape(res, res, 4)[..., :3].astype(np.float64)
     mesh.calc_loop_triangles()
     n_tri = len(mesh.loop_triangles)
@@ -210,8 +265,4 @@ def average_socket(scene, ob, material, node, out, bake_one):
     mesh.vertices.foreach_get("co", positions)
     means = triangle_means(pixels, uv[tri_loops], tri_poly, k, s)
     area = world_areas(positions.reshape(-1, 3), corner_vert[tri_loops], np.array(ob.matrix_world, np.float64))
-    if not area.sum() > 0:
-        return None, "its faces have no area", False
-    value = [float(x) for x in (area @ means) / area.sum()]      # sum_t A_t m_t / sum_t A_t
-    material[name] = {"key": key, "value": value, "valid": True}
-    return value, None, True
+    return area @ means, float(area.sum())

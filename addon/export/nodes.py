@@ -420,11 +420,14 @@ class ProgramBuilder:
             self.bake_sources.append((node, sock))
             average = None if self.ignore_baked else _averaged_value(self.material, node, sock)
             if average is not None:
-                # an object without a UV map: the socket's average over it (addon/bake_average.py)
+                # not bakeable over UVs (an object without a UV map, a material on
+                # several objects): the socket's average over its objects (addon/bake_average.py)
+                value, why = average
                 self.problems.append(f"node '{node.name}' ({node.bl_idname}) is not supported"
                                      + (f" (it feeds {feeds})" if feeds else "")
-                                     + f"; its object has no UV map to bake it on: using its average over the "
-                                     f"object, ({', '.join(f'{x:.4g}' for x in average)})")
+                                     + f"; not baked ({why}): using its average over the material's objects, "
+                                     f"({', '.join(f'{x:.4g}' for x in value)})")
+                average = value
                 return self.emit("const", [[average[0]] if sock.type == 'VALUE' else average])
         detail = f" {what}" if what else ""
         hint = " (Render > Bake Lightcuts Procedurals bakes it)" if sock is not None else ""
@@ -883,11 +886,13 @@ def _baked_image(material, node, sock):
 
 
 def _averaged_value(material, node, sock):
+    """([r, g, b], why it is not baked) of addon/bake_average.py, or None."""
     try:
-        from ..bake_average import stored_average
+        from ..bake_average import stored_average, stored_reason
     except ImportError:  # outside Blender
         return None
-    return stored_average(material, node, sock)
+    value = stored_average(material, node, sock)
+    return None if value is None else (value, stored_reason(material, node, sock))
 
 
 def bake_sources(material) -> list:

@@ -278,3 +278,22 @@ def test_vector_transform_reads_each_instance_transform(empty_scene, shared_mesh
         assert mine.sum() == 2
         want = np.array(ob.matrix_world, np.float32)[:3, :4].ravel()
         np.testing.assert_allclose(rows[mine].reshape(-1, 12), np.broadcast_to(want, (6, 12)), atol=1e-5)
+
+
+def test_average_over_many_objects_takes_the_largest(addon):
+    """addon/bake_average.largest: a material on more objects than a bake
+    each can afford is averaged over the largest ones (world-space area)."""
+    from lightcuts_addon.bake_average import largest
+    objects = []
+    for i, size in enumerate((1.0, 3.0, 2.0, 0.5)):
+        me = bpy.data.meshes.new(f"Sq{i}")
+        me.from_pydata([(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)], [], [(0, 1, 2, 3)])
+        ob = bpy.data.objects.new(f"Sq{i}", me)
+        ob.scale = (size, size, size)
+        objects.append(ob)
+    bpy.context.scene.collection.objects.link(objects[0])
+    for ob in objects[1:]:
+        bpy.context.scene.collection.objects.link(ob)
+    bpy.context.view_layer.update()
+    assert [ob.name for ob in largest(objects, 2)] == ["Sq1", "Sq2"]
+    assert len(largest(objects, 8)) == 4

@@ -112,34 +112,37 @@ def test_noise_texture_baked_through_cycles_matches(addon, tmp_path):
 @pytest.mark.parametrize("case", ["no_uv", "two_users"])
 def test_noise_texture_that_cannot_be_baked_is_named(case, addon, tmp_path):
     """Issue 13, section 2: a Noise Texture that the pre-render bake cannot
-    bake over UVs is named in the render with material, node and socket.
-    Its object has no UV map: the floor takes the socket's average over the
-    object (addon/bake_average.py), checked against the mean of the bake
-    over the plane's own UV map (uniform over its area) before the map is
-    removed, within 1%. Its material is used by two objects (whose UV
-    layouts one image cannot hold): the socket's own value (the Diffuse
-    BSDF's Color, 0.8)."""
+    bake over UVs (its object has no UV map; its material is used by two
+    objects, whose UV layouts one image cannot hold) is named in the render
+    with material, node and socket, and the floor takes the socket's
+    average over the material's objects (addon/bake_average.py), checked
+    against the mean of the bake over the plane's own UV map (uniform over
+    its area; the Noise on Generated coordinates is the same on the plane's
+    twin), within 1%."""
     scene = texture_scenes.build_scene("noise")
     plane = bpy.data.objects["Plane"]
     from lightcuts_addon.bake import bake_procedurals
+    assert bake_procedurals(scene)[0] == 1
+    image = next(im for im in bpy.data.images if im.name.startswith("LC bake ") and im.get("lightcuts_valid"))
+    pixels = np.empty(image.size[0] * image.size[1] * 4, np.float32)
+    image.pixels.foreach_get(pixels)
+    over_uvs = pixels.reshape(-1, 4)[:, :3].mean(axis=0)
     if case == "no_uv":
-        assert bake_procedurals(scene)[0] == 1
-        image = next(im for im in bpy.data.images if im.name.startswith("LC bake ") and im.get("lightcuts_valid"))
-        pixels = np.empty(image.size[0] * image.size[1] * 4, np.float32)
-        image.pixels.foreach_get(pixels)
-        over_uvs = pixels.reshape(-1, 4)[:, :3].mean(axis=0)
         plane.data.uv_layers.remove(plane.data.uv_layers[0])
     else:
         twin = plane.copy()            # (sharing its mesh and material)
         twin.location.x += 6.0
         scene.collection.objects.link(twin)
+        bpy.context.view_layer.update()   # (its matrix_world)
     baked, bake_warnings = bake_procedurals(scene)
-    assert baked == (1 if case == "no_uv" else 0)
+    assert baked == 1
     assert any("'Noisy'" in w and "Noise Texture" in w for w in bake_warnings), bake_warnings
-    if case == "no_uv":
-        assert bake_procedurals(scene)[0] == 0        # the average is kept (same key)
-        assert not [im for im in bpy.data.images if im.name.startswith("LC average ")]
-        assert not plane.data.uv_layers               # (the temporary layout removed)
+    assert bake_procedurals(scene)[0] == 0            # the average is kept (same key)
+    assert not [im for im in bpy.data.images if im.name.startswith("LC average ")]
+    # (the temporary layout removed, the plane's own UV map active again)
+    assert [u.name for u in plane.data.uv_layers] == ([] if case == "no_uv" else ["UVMap"])
+    assert case == "no_uv" or (plane.data.uv_layers.active.name == "UVMap"
+                               and plane.data.uv_layers["UVMap"].active_render)
     scene.render.engine = "LIGHTCUTS"
     scene.cycles.glossy_bounces = 0
     scene.lightcuts.spp = 1
@@ -161,10 +164,7 @@ def test_noise_texture_that_cannot_be_baked_is_named(case, addon, tmp_path):
     assert not [im for im in bpy.data.images if im.name.startswith("LC bake ") and im.get("lightcuts_valid", False)]
     lc = record["scene"]
     noisy = lc.mat_names.index("Noisy")
-    if case == "no_uv":
-        assert "average over the object" in named[0], named
-        print(f"noise average without UVs {lc.mat_diffuse[noisy]}, over the UV bake {over_uvs}")
-        np.testing.assert_allclose(lc.mat_diffuse[noisy], over_uvs, rtol=0.01)
-        assert np.abs(over_uvs - 0.8).max() > 0.1       # (the test can tell it from the socket's value)
-    else:
-        np.testing.assert_allclose(lc.mat_diffuse[noisy], [0.8, 0.8, 0.8], atol=1e-6)
+    assert "average over the material's objects" in named[0], named
+    print(f"noise average ({case}) {lc.mat_diffuse[noisy]}, over the UV bake {over_uvs}")
+    np.testing.assert_allclose(lc.mat_diffuse[noisy], over_uvs, rtol=0.01)
+    assert np.abs(over_uvs - 0.8).max() > 0.1       # (the test can tell it from the socket's value)
