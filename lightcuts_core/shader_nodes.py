@@ -1220,6 +1220,39 @@ def _vector_transform(ctx, args, p):
     return np.nan_to_num(out, nan=0.0, posinf=0.0, neginf=0.0).astype(np.float32),
 
 
+@_op("camera_data", 3)
+def _camera_data(ctx, args, p):
+    """Camera Data (svm_node_camera): with v = C^-1 (P - c) the hit in
+    Cycles' camera space (ctx.camera_to_world), View Vector normalize(v),
+    View Z Depth v.z, View Distance |v|."""
+    cam = np.eye(4) if ctx.camera_to_world is None else np.asarray(ctx.camera_to_world, np.float64)
+    v = (np.asarray(ctx.position, np.float64) - cam[:3, 3]) @ np.linalg.inv(cam[:3, :3]).T   # C^-1 (P - c)
+    return (_unit(v).astype(np.float32), v[:, 2].astype(np.float32),
+            np.linalg.norm(v, axis=1).astype(np.float32))
+
+
+@_op("tex_coord", 1)
+def _tex_coord(ctx, args, p):
+    """Texture Coordinate outputs of svm_node_tex_coord computed from the
+    hit: params which = camera (C^-1 (P - c), Cycles' camera space),
+    reflection (2 (N . wi) N - wi, wi towards the viewer, world space),
+    object_of (A P + b, params matrix the 3 x 4 rows of the other object's
+    inverse world matrix)."""
+    which = p["which"]
+    pos = np.asarray(ctx.position, np.float64)
+    if which == "camera":
+        cam = np.eye(4) if ctx.camera_to_world is None else np.asarray(ctx.camera_to_world, np.float64)
+        out = (pos - cam[:3, 3]) @ np.linalg.inv(cam[:3, :3]).T
+    elif which == "reflection":
+        nrm = np.asarray(ctx.normal, np.float64)
+        wi = np.asarray(ctx.incoming, np.float64)
+        out = 2 * np.sum(nrm * wi, axis=1, keepdims=True) * nrm - wi     # 2 (N . wi) N - wi
+    else:
+        m = np.asarray(p["matrix"], np.float64)
+        out = pos @ m[:, :3].T + m[:, 3]                                 # A P + b
+    return out.astype(np.float32),
+
+
 # -- textures ------------------------------------------------------------------
 @_op("tex_image", 2)
 def _tex_image(ctx, args, p):

@@ -7,7 +7,8 @@ nodes (vectorised in the core, Cycles' semantics):
 
 - shaders: Principled, Diffuse, Glossy (Blender 5.0's ShaderNodeBsdfAnisotropic),
   Metallic, Emission, Transparent, Glass, Refraction, Mix Shader, Add Shader;
-- inputs: Texture Coordinate (UV, Generated, Object, Normal in object space), UV Map,
+- inputs: Texture Coordinate (UV, Generated, Object (of its own or another
+  object), Normal in object space, Camera, Reflection), Camera Data, UV Map,
   Color Attribute, Attribute (geometry: a UV map or colour attribute by
   name), Geometry (Position, Normal, True Normal, Incoming), Value, RGB;
 - textures: Image Texture (flat projection; Linear/Closest; Repeat,
@@ -561,8 +562,13 @@ class ProgramBuilder:
         return self.emit("const", [[float(x) for x in node.outputs[0].default_value[:3]]])
 
     def _n_ShaderNodeTexCoord(self, node, sock, name, feeds):
-        if node.object is not None and name in ("Object",):
-            return self._unsupported(node, feeds, "with another object's coordinates")
+        if node.object is not None and name == "Object":
+            # Cycles TextureCoordinateNode: the point in the other object's space,
+            # transform_inverse(its matrix_world) P
+            inv = np.linalg.inv(np.array(node.object.matrix_world, np.float64))
+            return self.emit("tex_coord", [], {"which": "object_of", "matrix": inv[:3, :4].tolist()}, varying=True)
+        if name in ("Camera", "Reflection"):
+            return self.emit("tex_coord", [], {"which": name.lower()}, varying=True)
         attr = {"UV": "uv:", "Generated": "generated", "Object": "object"}.get(name)
         if attr is not None:
             return self.attribute(attr)
@@ -843,6 +849,11 @@ class ProgramBuilder:
         return self.emit("vector_transform", [self.input(node, "Vector", 'vector')],
                          {"type": node.vector_type, "convert_from": src, "convert_to": dst},
                          varying=src != dst)
+
+    def _n_ShaderNodeCameraData(self, node, sock, name, feeds):
+        # Cycles svm_node_camera: the hit in its camera space
+        reg = self.emit("camera_data", [], varying=True)
+        return reg + {"View Vector": 0, "View Z Depth": 1, "View Distance": 2}[name]
 
     def _n_ShaderNodeNormal(self, node, sock, name, feeds):
         # Cycles svm_node_normal: Normal = the node's unit direction (its Normal

@@ -68,6 +68,9 @@ one variant per plane:
   the position World -> Camera (Point), a normal Camera -> World, the
   Texture Coordinate's object-space Normal Object -> World, a point
   Camera -> Object (plane 1);
+- ``camera_nodes``: Camera Data's View Z Depth, View Distance and View
+  Vector (plane 0); Texture Coordinate's Camera, Reflection and Object of
+  another (rotated, scaled) object (plane 1), on bent, tilted planes;
 - ``group``: one node group (Hue/Saturation and Math inside, a colour and
   a float input) used twice per material with different inputs, and a
   nested group.
@@ -83,8 +86,8 @@ import numpy as np
 import texture_scenes as ts
 
 # the kinds test_converters_cycles renders (and make_converter_refs.py makes)
-KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform")
-BENT = ("normal_coords", "normal_node", "vector_transform")   # the kinds on bent, tilted, smooth planes
+KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes")
+BENT = ("normal_coords", "normal_node", "vector_transform", "camera_nodes")   # the kinds on bent, tilted, smooth planes
 SAMPLES = 64   # Cycles samples per reference (pixel-centre sampling, suns: no noise but the AA filter's)
 
 
@@ -699,6 +702,34 @@ def _vector_transform(nt, k):
     return _rgb(nt, r, g, _lin(nt, on[1], 0.4, 0.5))
 
 
+def _camera_nodes(nt, k):
+    """Camera Data (plane 0); Texture Coordinate Camera, Reflection, and
+    Object with another object, an Empty rotated and scaled (plane 1)."""
+    def xyz(vec):
+        sep = nt.nodes.new("ShaderNodeSeparateXYZ")
+        nt.links.new(vec, sep.inputs[0])
+        return sep.outputs["X"], sep.outputs["Y"], sep.outputs["Z"]
+
+    if k == 0:
+        cam = nt.nodes.new("ShaderNodeCameraData")
+        view = xyz(cam.outputs["View Vector"])
+        return _rgb(nt, _lin(nt, cam.outputs["View Z Depth"], 0.1, 0.05), _lin(nt, view[0], 0.8, 0.5),
+                    _lin(nt, cam.outputs["View Distance"], 0.08, 0.1))
+    coords = nt.nodes.new("ShaderNodeTexCoord")
+    ref = bpy.data.objects.get("Reference")
+    if ref is None:
+        ref = bpy.data.objects.new("Reference", None)
+        bpy.context.scene.collection.objects.link(ref)
+        ref.location, ref.rotation_euler, ref.scale = (0.5, -0.3, 0.2), (0.2, -0.1, 0.6), (1.5, 2.0, 1.0)
+    other = nt.nodes.new("ShaderNodeTexCoord")
+    other.object = ref
+    c = xyz(coords.outputs["Camera"])
+    r = xyz(coords.outputs["Reflection"])
+    o = xyz(other.outputs["Object"])
+    g = _math(nt, "ADD", _lin(nt, r[2], 0.3, 0.45), _math(nt, "MULTIPLY", o[0], 0.1))
+    return _rgb(nt, _lin(nt, c[0], 0.15, 0.5), g, _lin(nt, o[1], 0.15, 0.5))
+
+
 def _inner_group():
     """A group: Colour out = Hue/Saturation(Colour in, Saturation = 0.5 + Amount)."""
     group = bpy.data.node_groups.get("LC Inner")
@@ -779,7 +810,7 @@ CHAINS = {"hue_sat": _hue_sat, "math": _math_chain, "vector_math": _vector_math,
           "float_vector_curves": _float_vector_curves, "group": _group,
           "map_range_smooth": _map_range_smooth, "map_range_vector": _map_range_vector,
           "clamp_range": _clamp_range, "vector_rotate": _vector_rotate, "normal_node": _normal_node,
-          "vector_transform": _vector_transform}
+          "vector_transform": _vector_transform, "camera_nodes": _camera_nodes}
 
 
 def build_scene(kind: str):

@@ -35,7 +35,7 @@ UNSUPPORTED = ['ShaderNodeTexVoronoi', 'ShaderNodeTexWave', 'ShaderNodeTexBrick'
                'ShaderNodeBlackbody', 'ShaderNodeWavelength', 'ShaderNodeTexSky',
                # (named by the same path; a test each since the issue 13 audit)
                'ShaderNodeTexGabor', 'ShaderNodeTexEnvironment', 'ShaderNodeTexIES', 'ShaderNodeBevel',
-               'ShaderNodeCameraData', 'ShaderNodeTangent', 'ShaderNodeWireframe',
+               'ShaderNodeTangent', 'ShaderNodeWireframe',
                'ShaderNodeHairInfo', 'ShaderNodePointInfo', 'ShaderNodeParticleInfo', 'ShaderNodeLightFalloff',
                'ShaderNodeVolumeInfo']
 
@@ -72,10 +72,12 @@ def test_unsupported_node_settings_are_named(addon):
     ('ShaderNodeClamp', {"clamp_type": 'RANGE'}),
     ('ShaderNodeVectorRotate', {"rotation_type": 'EULER_XYZ'}),
     ('ShaderNodeNormal', {}),
-    ('ShaderNodeVectorTransform', {"convert_from": 'CAMERA', "convert_to": 'OBJECT'})])
+    ('ShaderNodeVectorTransform', {"convert_from": 'CAMERA', "convert_to": 'OBJECT'}),
+    ('ShaderNodeCameraData', {})])
 def test_formerly_warned_nodes_are_native(addon, kind, setting):
     """Map Range's modes and vector type, Clamp's Range, Vector Rotate,
-    Vector Transform and the Normal node (its Dot) become program operations, fed by the UVs,
+    Vector Transform, Camera Data and the Normal node (its Dot) become
+    program operations, fed by the UVs,
     without a warning or a bake (their values against Cycles:
     test_converters_cycles)."""
     mat, nt, bsdf = _material(f"Native{kind}")
@@ -83,8 +85,9 @@ def test_formerly_warned_nodes_are_native(addon, kind, setting):
     for key, value in setting.items():
         setattr(node, key, value)
     coords = nt.nodes.new('ShaderNodeTexCoord')
-    vin = next(s for s in node.inputs if s.enabled)     # (Value, Vector or Normal)
-    nt.links.new(coords.outputs["UV"], vin)
+    vin = next((s for s in node.inputs if s.enabled), None)     # (Value, Vector or Normal)
+    if vin is not None:
+        nt.links.new(coords.outputs["UV"], vin)
     out = next(o for o in node.outputs if o.enabled and o.type in ('VALUE', 'VECTOR') and
                (kind != 'ShaderNodeNormal' or o.name == "Dot"))
     nt.links.new(out, bsdf.inputs["Color"])
@@ -92,7 +95,7 @@ def test_formerly_warned_nodes_are_native(addon, kind, setting):
     assert warnings == []
     assert info.program is not None
     kinds = {op.kind for op in info.program.ops}
-    assert kinds & {"map_range", "clamp", "vector_rotate", "normal_dot", "vector_transform"}, kinds
+    assert kinds & {"map_range", "clamp", "vector_rotate", "normal_dot", "vector_transform", "camera_data"}, kinds
     if kind == 'ShaderNodeVectorTransform':
         assert "object_matrix" in info.program.attributes
 
