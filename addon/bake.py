@@ -42,7 +42,7 @@ their faces), named in a warning with the material, node and socket. Not
 baked (a warning names material, node and socket; the socket's own value
 is used): shader-typed outputs,
 nodes whose value depends on the ray or the view (NOT_BAKEABLE: Light Path,
-Fresnel, Layer Weight, Ambient Occlusion...), material previews.
+Ambient Occlusion...), material previews.
 """
 
 from __future__ import annotations
@@ -58,6 +58,7 @@ from .export.nodes import bake_sources
 BAKE_RESOLUTION = 256
 PREFIX = "LC bake "
 # Nodes whose value depends on the ray or the view: a bake over UVs would be wrong
+# (Fresnel, Layer Weight, Camera Data: native, addon/export/nodes.py; kept here for node groups)
 NOT_BAKEABLE = {'ShaderNodeLightPath', 'ShaderNodeFresnel', 'ShaderNodeLayerWeight', 'ShaderNodeAmbientOcclusion',
                 'ShaderNodeCameraData', 'ShaderNodeBevel', 'ShaderNodeWireframe', 'ShaderNodeParticleInfo',
                 'ShaderNodeHairInfo', 'ShaderNodePointInfo', 'ShaderNodeLightFalloff', 'ShaderNodeTexSky'}

@@ -1253,6 +1253,40 @@ def _tex_coord(ctx, args, p):
     return out.astype(np.float32),
 
 
+@_op("fresnel", 1)
+def _fresnel(ctx, args, p):
+    """Fresnel and Layer Weight (svm_node_fresnel, svm_node_layer_weight):
+    args ior_or_blend, normal (None: the shading normal, flipped to the
+    viewer's side as Cycles' sd->N); params kind fresnel | layer_fresnel |
+    layer_facing. With c = wi . N and the hit backfacing when wi . Ng < 0:
+    Fresnel F(c, eta) of eta = max(IOR, 1e-5) (1 / eta backfacing); Layer
+    Weight's Fresnel F(c, 1 / max(1 - blend, 1e-5)) (not inverted
+    backfacing); Facing 1 - |c|^b, b = 2 blend below 0.5, 0.5 / (1 - blend)
+    above (blend clamped to [0, 1 - 1e-5]; b = 1 at 0.5). F is
+    microfacet.fresnel_dielectric (Cycles' fresnel_dielectric_cos)."""
+    n = ctx.n
+    x = _f(args[0], n).astype(np.float64)
+    wi = np.asarray(ctx.incoming, np.float64)
+    back = np.sum(np.asarray(ctx.geo_normal, np.float64) * wi, axis=1) < 0
+    if args[1] is None:
+        nrm = np.asarray(ctx.normal, np.float64) * np.where(back, -1.0, 1.0)[:, None]
+    else:
+        nrm = _v(args[1], n).astype(np.float64)
+    c = np.sum(wi * nrm, axis=1)                                             # wi . N
+    kind = p["kind"]
+    if kind == "fresnel":
+        eta = np.maximum(x, 1e-5)
+        out = microfacet.fresnel_dielectric(c, np.where(back, 1.0 / eta, eta))
+    elif kind == "layer_fresnel":
+        eta = np.maximum(1.0 - x, 1e-5)
+        out = microfacet.fresnel_dielectric(c, np.where(back, eta, 1.0 / eta))
+    else:
+        b = np.clip(x, 0.0, 1.0 - 1e-5)
+        b = np.where(b < 0.5, 2.0 * b, 0.5 / (1.0 - b))                      # 2 blend | 0.5 / (1 - blend)
+        out = 1.0 - np.where(x == 0.5, np.abs(c), np.abs(c) ** b)             # 1 - |c|^b
+    return out.astype(np.float32),
+
+
 # -- textures ------------------------------------------------------------------
 @_op("tex_image", 2)
 def _tex_image(ctx, args, p):

@@ -8,7 +8,8 @@ nodes (vectorised in the core, Cycles' semantics):
 - shaders: Principled, Diffuse, Glossy (Blender 5.0's ShaderNodeBsdfAnisotropic),
   Metallic, Emission, Transparent, Glass, Refraction, Mix Shader, Add Shader;
 - inputs: Texture Coordinate (UV, Generated, Object (of its own or another
-  object), Normal in object space, Camera, Reflection), Camera Data, UV Map,
+  object), Normal in object space, Camera, Reflection), Camera Data, Fresnel,
+  Layer Weight, UV Map,
   Color Attribute, Attribute (geometry: a UV map or colour attribute by
   name), Geometry (Position, Normal, True Normal, Incoming), Value, RGB;
 - textures: Image Texture (flat projection; Linear/Closest; Repeat,
@@ -854,6 +855,21 @@ class ProgramBuilder:
         # Cycles svm_node_camera: the hit in its camera space
         reg = self.emit("camera_data", [], varying=True)
         return reg + {"View Vector": 0, "View Z Depth": 1, "View Distance": 2}[name]
+
+    def _fresnel_normal(self, node):
+        # (unlinked: Cycles' sd->N, the shading normal on the viewer's side)
+        sock = node.inputs.get("Normal")
+        return self.input(node, "Normal", 'vector') if self.linked(sock) else None
+
+    def _n_ShaderNodeFresnel(self, node, sock, name, feeds):
+        # Cycles svm_node_fresnel
+        return self.emit("fresnel", [self.input(node, "IOR", 'float'), self._fresnel_normal(node)],
+                         {"kind": "fresnel"}, varying=True)
+
+    def _n_ShaderNodeLayerWeight(self, node, sock, name, feeds):
+        # Cycles svm_node_layer_weight: its Fresnel and Facing outputs
+        return self.emit("fresnel", [self.input(node, "Blend", 'float'), self._fresnel_normal(node)],
+                         {"kind": "layer_fresnel" if name == "Fresnel" else "layer_facing"}, varying=True)
 
     def _n_ShaderNodeNormal(self, node, sock, name, feeds):
         # Cycles svm_node_normal: Normal = the node's unit direction (its Normal

@@ -71,6 +71,10 @@ one variant per plane:
 - ``camera_nodes``: Camera Data's View Z Depth, View Distance and View
   Vector (plane 0); Texture Coordinate's Camera, Reflection and Object of
   another (rotated, scaled) object (plane 1), on bent, tilted planes;
+- ``fresnel``: Fresnel (IOR 1.45) and Layer Weight Facing (blend 0.3)
+  (plane 0); Layer Weight Fresnel (blend 0.6), Facing (blend 0.8) and a
+  Fresnel of IOR 2.2 on a tilted linked normal (plane 1, turned over: seen
+  from behind, Cycles' backfacing branches), on bent planes;
 - ``group``: one node group (Hue/Saturation and Math inside, a colour and
   a float input) used twice per material with different inputs, and a
   nested group.
@@ -86,8 +90,8 @@ import numpy as np
 import texture_scenes as ts
 
 # the kinds test_converters_cycles renders (and make_converter_refs.py makes)
-KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes")
-BENT = ("normal_coords", "normal_node", "vector_transform", "camera_nodes")   # the kinds on bent, tilted, smooth planes
+KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel")
+BENT = ("normal_coords", "normal_node", "vector_transform", "camera_nodes", "fresnel")   # the kinds on bent, tilted, smooth planes
 SAMPLES = 64   # Cycles samples per reference (pixel-centre sampling, suns: no noise but the AA filter's)
 
 
@@ -149,6 +153,8 @@ def _planes(scene, kind, colour_of):
         ob.data.materials.append(mat)
         if kind in BENT:
             _bend(ob, k)
+        if kind == "fresnel" and k == 1:
+            ob.rotation_euler.x += math.pi     # (seen from behind: Cycles' backfacing branches)
         if kind == "vector_transform":
             ob.scale = (0.9, 0.75, 0.6)        # (normals: by the inverse transpose)
         if kind == "uv_maps":
@@ -730,6 +736,29 @@ def _camera_nodes(nt, k):
     return _rgb(nt, _lin(nt, c[0], 0.15, 0.5), g, _lin(nt, o[1], 0.15, 0.5))
 
 
+def _fresnel(nt, k):
+    """Fresnel and Layer Weight (view-dependent: Cycles' sd->wi . N) into the colour."""
+    def node(kind, key, value, normal=None):
+        n = nt.nodes.new(kind)
+        n.inputs[key].default_value = value
+        if normal is not None:
+            nt.links.new(normal, n.inputs["Normal"])
+        return n
+
+    if k == 0:
+        f = node("ShaderNodeFresnel", "IOR", 1.45).outputs[0]
+        lw = node("ShaderNodeLayerWeight", "Blend", 0.3)
+        return _rgb(nt, _lin(nt, f, 2.5, 0.1), _lin(nt, lw.outputs["Facing"], 0.8, 0.1), 0.4)
+    lw = node("ShaderNodeLayerWeight", "Blend", 0.6)
+    lw2 = node("ShaderNodeLayerWeight", "Blend", 0.8)
+    tilt = nt.nodes.new("ShaderNodeVectorMath")
+    tilt.operation = "NORMALIZE"
+    tilt.inputs[0].default_value = (0.3, -0.4, 1.0)
+    f = node("ShaderNodeFresnel", "IOR", 2.2, tilt.outputs["Vector"]).outputs[0]
+    return _rgb(nt, _lin(nt, lw.outputs["Fresnel"], 0.8, 0.1), _lin(nt, lw2.outputs["Facing"], 0.8, 0.1),
+                _lin(nt, f, 0.8, 0.1))
+
+
 def _inner_group():
     """A group: Colour out = Hue/Saturation(Colour in, Saturation = 0.5 + Amount)."""
     group = bpy.data.node_groups.get("LC Inner")
@@ -810,7 +839,7 @@ CHAINS = {"hue_sat": _hue_sat, "math": _math_chain, "vector_math": _vector_math,
           "float_vector_curves": _float_vector_curves, "group": _group,
           "map_range_smooth": _map_range_smooth, "map_range_vector": _map_range_vector,
           "clamp_range": _clamp_range, "vector_rotate": _vector_rotate, "normal_node": _normal_node,
-          "vector_transform": _vector_transform, "camera_nodes": _camera_nodes}
+          "vector_transform": _vector_transform, "camera_nodes": _camera_nodes, "fresnel": _fresnel}
 
 
 def build_scene(kind: str):

@@ -31,7 +31,7 @@ def _convert(mat):
 # the Diffuse BSDF's Color): each must be named, with material and socket.
 UNSUPPORTED = ['ShaderNodeTexVoronoi', 'ShaderNodeTexWave', 'ShaderNodeTexBrick', 'ShaderNodeTexMagic',
                'ShaderNodeTexNoise', 'ShaderNodeTexWhiteNoise', 'ShaderNodeAmbientOcclusion',
-               'ShaderNodeLayerWeight', 'ShaderNodeFresnel', 'ShaderNodeObjectInfo', 'ShaderNodeLightPath',
+               'ShaderNodeObjectInfo', 'ShaderNodeLightPath',
                'ShaderNodeBlackbody', 'ShaderNodeWavelength', 'ShaderNodeTexSky',
                # (named by the same path; a test each since the issue 13 audit)
                'ShaderNodeTexGabor', 'ShaderNodeTexEnvironment', 'ShaderNodeTexIES', 'ShaderNodeBevel',
@@ -73,11 +73,13 @@ def test_unsupported_node_settings_are_named(addon):
     ('ShaderNodeVectorRotate', {"rotation_type": 'EULER_XYZ'}),
     ('ShaderNodeNormal', {}),
     ('ShaderNodeVectorTransform', {"convert_from": 'CAMERA', "convert_to": 'OBJECT'}),
-    ('ShaderNodeCameraData', {})])
+    ('ShaderNodeCameraData', {}),
+    ('ShaderNodeFresnel', {}),
+    ('ShaderNodeLayerWeight', {})])
 def test_formerly_warned_nodes_are_native(addon, kind, setting):
     """Map Range's modes and vector type, Clamp's Range, Vector Rotate,
-    Vector Transform, Camera Data and the Normal node (its Dot) become
-    program operations, fed by the UVs,
+    Vector Transform, Camera Data, Fresnel, Layer Weight and the Normal node
+    (its Dot) become program operations, fed by the UVs,
     without a warning or a bake (their values against Cycles:
     test_converters_cycles)."""
     mat, nt, bsdf = _material(f"Native{kind}")
@@ -95,7 +97,8 @@ def test_formerly_warned_nodes_are_native(addon, kind, setting):
     assert warnings == []
     assert info.program is not None
     kinds = {op.kind for op in info.program.ops}
-    assert kinds & {"map_range", "clamp", "vector_rotate", "normal_dot", "vector_transform", "camera_data"}, kinds
+    assert kinds & {"map_range", "clamp", "vector_rotate", "normal_dot", "vector_transform", "camera_data",
+                    "fresnel"}, kinds
     if kind == 'ShaderNodeVectorTransform':
         assert "object_matrix" in info.program.attributes
 
