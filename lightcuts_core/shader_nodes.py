@@ -1287,6 +1287,34 @@ def _fresnel(ctx, args, p):
     return out.astype(np.float32),
 
 
+@_op("normal_map_space", 1)
+def _normal_map_space(ctx, args, p):
+    """Object and world space normal maps (Cycles svm_node_normal_map):
+    c = 2 (colour - 0.5), (c.x, -c.y, -c.z) in the Blender spaces
+    ("strange blender convention"); OBJECT, BLENDER_OBJECT: N' =
+    normalize(M^-T c) (object_normal_transform, M the attribute
+    OBJECT_MATRIX); WORLD, BLENDER_WORLD: normalize(c); strength s:
+    normalize(N + (N' - N) s), N the unflipped shading normal (Cycles
+    negates N' and sd->N on a backfacing hit: the same result there); a
+    zero N' is N. params space. args strength, colour."""
+    n = ctx.n
+    space = p["space"]
+    c = 2.0 * (_v(args[1], n).astype(np.float64) - 0.5)
+    if space.startswith("BLENDER_"):
+        c[:, 1:] = -c[:, 1:]
+    if space.endswith("OBJECT"):
+        a = np.asarray(ctx.attribute(OBJECT_MATRIX), np.float64)
+        m = a.reshape(n, 3, 4)[:, :, :3] if a.ndim == 2 and a.shape[1] == 12 else np.broadcast_to(np.eye(3), (n, 3, 3))
+        out = _unit(np.einsum("pji,pj->pi", _safe_inv(m), c))                # normalize(M^-T c)
+    else:
+        out = _unit(c)
+    normal = np.asarray(ctx.normal, np.float64)
+    strength = np.maximum(_f(args[0], n).astype(np.float64), 0.0)[:, None]
+    mixed = np.where(strength != 1.0, _unit(normal + (out - normal) * strength), out)   # N + (N' - N) s
+    zero = np.sum(mixed * mixed, axis=1, keepdims=True) == 0
+    return np.where(zero, normal, mixed).astype(np.float32),
+
+
 # -- textures ------------------------------------------------------------------
 @_op("tex_image", 2)
 def _tex_image(ctx, args, p):

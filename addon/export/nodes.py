@@ -20,7 +20,8 @@ nodes (vectorised in the core, Cycles' semantics):
   Separate/Combine XYZ and Color (RGB, HSV, HSL), RGB to BW, Invert, Hue/Saturation/Value,
   Bright/Contrast, Gamma, Clamp (Min Max, Range), Map Range (float and vector;
   linear, stepped, smooth step, smoother step), Vector Rotate, Vector
-  Transform, Normal, Normal Map (tangent space), Bump, Reroute;
+  Transform, Normal, Normal Map (tangent, object, world and the Blender
+  spaces), Bump, Reroute;
 - node groups, flattened as Cycles does (``_source``: into a Group node's
   tree at its Group Output, out at its Group Input; values converted at
   the group's sockets; nodes memoised per group instance). A group with a
@@ -882,7 +883,12 @@ class ProgramBuilder:
 
     def _n_ShaderNodeNormalMap(self, node, sock, name, feeds):
         if node.space != 'TANGENT':
-            return self._unsupported(node, feeds, f"in {node.space} space")
+            # object / world space (Cycles svm_node_normal_map; the Blender spaces negate y and z)
+            if node.space.endswith("OBJECT"):
+                self.attributes.add(shader_nodes.OBJECT_MATRIX)
+            return self.emit("normal_map_space", [self.input(node, "Strength", 'float'),
+                                                  self.input(node, "Color", 'vector')],
+                             {"space": node.space}, varying=True)
         tangent = "tangent:" + node.uv_map
         self.attributes.add(tangent)
         return self.emit("normal_map", [self.input(node, "Strength", 'float'), self.input(node, "Color", 'vector')],

@@ -75,6 +75,10 @@ one variant per plane:
   (plane 0); Layer Weight Fresnel (blend 0.6), Facing (blend 0.8) and a
   Fresnel of IOR 2.2 on a tilted linked normal (plane 1, turned over: seen
   from behind, Cycles' backfacing branches), on bent planes;
+- ``normal_map_spaces``: Normal Maps in object space (strength 0.7) plus
+  Blender world space (plane 0), world space plus Blender object space
+  (strength 1.5, plane 1), their sum into the Diffuse BSDF's Normal, on
+  planes tilted, rotated and scaled (1.0, 0.8, 1.3);
 - ``group``: one node group (Hue/Saturation and Math inside, a colour and
   a float input) used twice per material with different inputs, and a
   nested group.
@@ -90,7 +94,7 @@ import numpy as np
 import texture_scenes as ts
 
 # the kinds test_converters_cycles renders (and make_converter_refs.py makes)
-KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel")
+KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces")
 BENT = ("normal_coords", "normal_node", "vector_transform", "camera_nodes", "fresnel")   # the kinds on bent, tilted, smooth planes
 SAMPLES = 64   # Cycles samples per reference (pixel-centre sampling, suns: no noise but the AA filter's)
 
@@ -155,6 +159,9 @@ def _planes(scene, kind, colour_of):
             _bend(ob, k)
         if kind == "fresnel" and k == 1:
             ob.rotation_euler.x += math.pi     # (seen from behind: Cycles' backfacing branches)
+        if kind == "normal_map_spaces":
+            ob.rotation_euler = ((0.25, 0.0, 0.3), (-0.2, 0.15, -0.4))[k]
+            ob.scale = (1.0, 0.8, 1.3)
         if kind == "vector_transform":
             ob.scale = (0.9, 0.75, 0.6)        # (normals: by the inverse transpose)
         if kind == "uv_maps":
@@ -759,6 +766,32 @@ def _fresnel(nt, k):
                 _lin(nt, f, 0.8, 0.1))
 
 
+def _normal_map_spaces(nt, k):
+    """Two Normal Maps of a colour varying over the UVs, in object / world
+    spaces (Cycles' and Blender's conventions), summed into the Diffuse
+    BSDF's Normal (normalised by the closure); the colour a constant grey."""
+    u, v = _uv(nt)
+
+    def nmap(space, strength, colour):
+        node = nt.nodes.new("ShaderNodeNormalMap")
+        node.space = space
+        node.inputs["Strength"].default_value = strength
+        nt.links.new(colour, node.inputs["Color"])
+        return node.outputs[0]
+
+    colour = _rgb(nt, _lin(nt, u, 0.5, 0.25), _lin(nt, v, 0.4, 0.3), 0.85)
+    flipped = _rgb(nt, _lin(nt, v, 0.4, 0.3), _lin(nt, u, -0.4, 0.7), 0.15)     # (the Blender spaces: -y, -z)
+    a, b = ((nmap("OBJECT", 0.7, colour), nmap("BLENDER_WORLD", 1.0, flipped)) if k == 0 else
+            (nmap("WORLD", 1.0, colour), nmap("BLENDER_OBJECT", 1.5, flipped)))
+    add = nt.nodes.new("ShaderNodeVectorMath")
+    add.operation = "ADD"
+    nt.links.new(a, add.inputs[0])
+    nt.links.new(b, add.inputs[1])
+    bsdf = next(n for n in nt.nodes if n.bl_idname == "ShaderNodeBsdfDiffuse")
+    bsdf.inputs["Color"].default_value = (0.7, 0.7, 0.7, 1.0)
+    return add.outputs["Vector"], bsdf.inputs["Normal"]
+
+
 def _inner_group():
     """A group: Colour out = Hue/Saturation(Colour in, Saturation = 0.5 + Amount)."""
     group = bpy.data.node_groups.get("LC Inner")
@@ -839,7 +872,8 @@ CHAINS = {"hue_sat": _hue_sat, "math": _math_chain, "vector_math": _vector_math,
           "float_vector_curves": _float_vector_curves, "group": _group,
           "map_range_smooth": _map_range_smooth, "map_range_vector": _map_range_vector,
           "clamp_range": _clamp_range, "vector_rotate": _vector_rotate, "normal_node": _normal_node,
-          "vector_transform": _vector_transform, "camera_nodes": _camera_nodes, "fresnel": _fresnel}
+          "vector_transform": _vector_transform, "camera_nodes": _camera_nodes, "fresnel": _fresnel,
+          "normal_map_spaces": _normal_map_spaces}
 
 
 def build_scene(kind: str):

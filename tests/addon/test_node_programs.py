@@ -53,15 +53,17 @@ def test_unsupported_node_is_named(addon, kind):
 
 
 def test_unsupported_node_settings_are_named(addon):
-    """Settings of native nodes that are not evaluated natively: a Normal
-    Map in object space (every Math / Vector Math operation, Mix blend
-    mode, Map Range interpolation and data type and Clamp type is native)."""
-    mat, nt, bsdf = _material("OddNormalMap")
-    node = nt.nodes.new('ShaderNodeNormalMap')
-    node.space = 'OBJECT'
-    nt.links.new(node.outputs[0], bsdf.inputs["Normal"])
-    _, warnings = _convert(mat)
-    assert any("'OddNormalMap'" in w and node.name in w and "OBJECT" in w for w in warnings), warnings
+    """Outputs and settings of native nodes that are not evaluated natively:
+    the Texture Coordinate's Window output, the Geometry's Pointiness
+    (every Math / Vector Math operation, Mix blend mode, Map Range
+    interpolation and data type, Clamp type and Normal Map space is
+    native)."""
+    for kind, output in (('ShaderNodeTexCoord', "Window"), ('ShaderNodeNewGeometry', "Pointiness")):
+        mat, nt, bsdf = _material(f"Odd{output}")
+        node = nt.nodes.new(kind)
+        nt.links.new(node.outputs[output], bsdf.inputs["Color"])
+        _, warnings = _convert(mat)
+        assert any(f"'Odd{output}'" in w and node.name in w and output in w for w in warnings), warnings
 
 
 @pytest.mark.parametrize("kind, setting", [
@@ -75,11 +77,13 @@ def test_unsupported_node_settings_are_named(addon):
     ('ShaderNodeVectorTransform', {"convert_from": 'CAMERA', "convert_to": 'OBJECT'}),
     ('ShaderNodeCameraData', {}),
     ('ShaderNodeFresnel', {}),
-    ('ShaderNodeLayerWeight', {})])
+    ('ShaderNodeLayerWeight', {}),
+    ('ShaderNodeNormalMap', {"space": 'OBJECT'}),
+    ('ShaderNodeNormalMap', {"space": 'BLENDER_WORLD'})])
 def test_formerly_warned_nodes_are_native(addon, kind, setting):
     """Map Range's modes and vector type, Clamp's Range, Vector Rotate,
-    Vector Transform, Camera Data, Fresnel, Layer Weight and the Normal node
-    (its Dot) become program operations, fed by the UVs,
+    Vector Transform, Camera Data, Fresnel, Layer Weight, the Normal node
+    (its Dot) and Normal Maps in object / world space become program operations, fed by the UVs,
     without a warning or a bake (their values against Cycles:
     test_converters_cycles)."""
     mat, nt, bsdf = _material(f"Native{kind}")
@@ -98,8 +102,8 @@ def test_formerly_warned_nodes_are_native(addon, kind, setting):
     assert info.program is not None
     kinds = {op.kind for op in info.program.ops}
     assert kinds & {"map_range", "clamp", "vector_rotate", "normal_dot", "vector_transform", "camera_data",
-                    "fresnel"}, kinds
-    if kind == 'ShaderNodeVectorTransform':
+                    "fresnel", "normal_map_space"}, kinds
+    if kind == 'ShaderNodeVectorTransform' or setting.get("space") == 'OBJECT':
         assert "object_matrix" in info.program.attributes
 
 
