@@ -1134,6 +1134,7 @@ def _normal_dot(ctx, args, p):
 
 
 OBJECT_MATRIX = "object_matrix"    # the per-corner attribute: rows of the object's 3 x 4 object-to-world
+OBJECT_INFO = "object_info"        # the per-corner attribute: the object's colour (r, g, b, alpha), pass index, random
 
 
 def _object_to_world(v, kind, m, t):
@@ -1313,6 +1314,24 @@ def _normal_map_space(ctx, args, p):
     mixed = np.where(strength != 1.0, _unit(normal + (out - normal) * strength), out)   # N + (N' - N) s
     zero = np.sum(mixed * mixed, axis=1, keepdims=True) == 0
     return np.where(zero, normal, mixed).astype(np.float32),
+
+
+@_op("object_info", 1)
+def _object_info(ctx, args, p):
+    """Object Info (svm_node_object_info): params output location (the
+    translation of OBJECT_MATRIX), color, alpha, index (the pass index),
+    random (random_id / (2^32 - 1)), from the attribute OBJECT_INFO."""
+    out = p["output"]
+    if out == "location":
+        a = np.asarray(ctx.attribute(OBJECT_MATRIX), np.float32)
+        return (a.reshape(ctx.n, 3, 4)[:, :, 3].copy() if a.ndim == 2 and a.shape[1] == 12 else
+                np.zeros((ctx.n, 3), np.float32)),
+    a = np.asarray(ctx.attribute(OBJECT_INFO), np.float32)
+    if a.ndim != 2 or a.shape[1] != 6:
+        a = np.zeros((ctx.n, 6), np.float32)
+    if out == "color":
+        return np.ascontiguousarray(a[:, :3]),
+    return np.ascontiguousarray(a[:, {"alpha": 3, "index": 4, "random": 5}[out]]),
 
 
 # -- textures ------------------------------------------------------------------

@@ -19,7 +19,7 @@ import dataclasses
 import math
 
 import numpy as np
-from lightcuts_core.shader_nodes import OBJECT_MATRIX
+from lightcuts_core.shader_nodes import OBJECT_INFO, OBJECT_MATRIX
 
 GEOMETRY_TYPES = {'MESH', 'CURVE', 'SURFACE', 'FONT', 'META'}
 # Objects with nothing to draw: no warning.
@@ -117,6 +117,8 @@ def attribute_channels(name: str) -> int:
         return 4
     if name == OBJECT_MATRIX:
         return 12
+    if name == OBJECT_INFO:
+        return 6
     return 3
 
 
@@ -202,9 +204,9 @@ def _read_attributes(mesh, names, corner_vert, loop_start, loop_total, positions
                 value = _corner_values(attr, corner_vert, loop_start, loop_total, n_loop)
         elif name == "object":
             value = positions[corner_vert]
-        elif name == OBJECT_MATRIX:
-            # (filled per instance by assemble / export_meshes: the object's transform)
-            value = np.zeros((n_loop, 12), np.float32)
+        elif name in (OBJECT_MATRIX, OBJECT_INFO):
+            # (filled per instance by assemble / export_meshes: the object's transform, its info)
+            value = np.zeros((n_loop, attribute_channels(name)), np.float32)
         elif name == "object_normal" and corner_normals is not None:
             value = corner_normals            # (object space: Texture Coordinate > Normal)
         elif name == "generated":
@@ -527,10 +529,12 @@ def export_meshes(depsgraph, material_table, extra_attributes=()) -> MeshExport:
         if slot_map is None:
             slot_map = np.array(mats or [0], np.int32)
             slot_maps[map_key] = slot_map
-        group = groups.setdefault(key, ([], [], []))
+        group = groups.setdefault(key, ([], [], [], []))
         group[0].append(matrix)
         group[1].append(slot_map)
         group[2].append(_object_id(objects, inst, ob))
+        if OBJECT_INFO in needed:
+            group[3].append(_object_info(objects, inst, ob))
         stats["instances"] += 1
 
     # Meshes drawn once: one batch, transformed per vertex before
@@ -555,6 +559,9 @@ def export_meshes(depsgraph, material_table, extra_attributes=()) -> MeshExport:
         parts_n.append(n)
         parts_m.append(flat_maps[map_off[mesh_index] + slot].astype(np.int32))
         parts_o.append(np.array([groups[key][2][0] for key in single], np.int32)[mesh_index])
+        if OBJECT_INFO in single_attrs:      # (each mesh's one instance's Object Info)
+            infos = np.array([groups[key][3][0] if groups[key][3] else np.zeros(6) for key in single], np.float32)
+            single_attrs[OBJECT_INFO][:] = infos[mesh_index][:, None, :]
         parts_a.append(single_attrs)
         degenerate += dropped
     locals_ = {key: local_mesh(cache[key]) for key in multi}
@@ -568,7 +575,7 @@ def export_meshes(depsgraph, material_table, extra_attributes=()) -> MeshExport:
         ma = {name: np.zeros((total_multi, 3, attribute_channels(name)), np.float32) for name in names}
         offset = 0
         for key in multi:
-            matrices, maps, _objects = groups[key]
+            matrices, maps, _objects, _infos = groups[key]
             local = locals_[key]
             t = local.n_triangles
             k = len(matrices)
@@ -589,6 +596,8 @@ def export_meshes(depsgraph, material_table, extra_attributes=()) -> MeshExport:
                     _normalise_rows(out_a[..., :3])
                 elif name == OBJECT_MATRIX:      # each instance's own transform
                     out_a[:] = mats_k[:, None, None, :3, :4].reshape(k, 1, 1, 12)
+                elif name == OBJECT_INFO and len(groups[key][3]) == k:   # each instance's Object Info
+                    out_a[:] = np.array(groups[key][3], np.float32)[:, None, None, :]
             offset += k * t
             degenerate += local.degenerate * k
             parts_o.append(np.repeat(np.array(groups[key][2], np.int32), t))
@@ -618,6 +627,48 @@ def export_meshes(depsgraph, material_table, extra_attributes=()) -> MeshExport:
     names = tuple(sorted(objects, key=lambda n: objects[n][0]))
     return MeshExport(tri_vertices, tri_normals, tri_material, warnings, stats, tri_object, names,
                       np.array([objects[n][1] for n in names], np.int32), attributes)
+
+
+def _object_info(objects: dict, inst, ob) -> list:
+    """The Object Info values of an instance as Cycles syncs them: colour
+    (r, g, b), alpha (the object's color), its pass index (_object_id's),
+    random = random_id / (2^32 - 1) (Cycles' object random_number), the
+    random_id an instance's own (DepsgraphObjectInstance.random_id), an
+    object's hash_uint2(hash_string(name), 0) (blender/object.cpp)."""
+    colour = [float(x) for x in getattr(ob, "color", (1.0, 1.0, 1.0, 1.0))]
+    pass_index = objects[ob.name][1] if ob.name in objects else int(getattr(ob, "pass_index", 0))
+    random_id = (int(inst.random_id) & 0xFFFFFFFF) if getattr(inst, "is_instance", False) else \
+        _hash_uint2(_hash_string(ob.name), 0)
+    return colour[:4] + [float(pass_index), random_id / float(0xFFFFFFFF)]
+
+
+def _hash_string(text: str) -> int:
+    """Cycles' hash_string (util/hash.h): i = 37 i + c over the bytes, 32 bits."""
+    i = 0
+    for c in text.encode():
+        i = (i * 37 + c) & 0xFFFFFFFF
+    return i
+
+
+def _hash_uint2(kx: int, ky: int) -> int:
+    """Cycles' hash_uint2: Jenkins' lookup3 final mix of (kx, ky) (Jenkins
+    2006), 32 bits."""
+    m = 0xFFFFFFFF
+
+    def rot(x, k):
+        return ((x << k) | (x >> (32 - k))) & m
+
+    a = b = c = (0xdeadbeef + (2 << 2) + 13) & m
+    b = (b + ky) & m
+    a = (a + kx) & m
+    c ^= b; c = (c - rot(b, 14)) & m   # noqa: E702  (lookup3's final(a, b, c))
+    a ^= c; a = (a - rot(c, 11)) & m   # noqa: E702
+    b ^= a; b = (b - rot(a, 25)) & m   # noqa: E702
+    c ^= b; c = (c - rot(b, 16)) & m   # noqa: E702
+    a ^= c; a = (a - rot(c, 4)) & m    # noqa: E702
+    b ^= a; b = (b - rot(a, 14)) & m   # noqa: E702
+    c ^= b; c = (c - rot(b, 24)) & m   # noqa: E702
+    return c
 
 
 def _object_id(objects: dict, inst, ob) -> int:

@@ -9,7 +9,7 @@ nodes (vectorised in the core, Cycles' semantics):
   Metallic, Emission, Transparent, Glass, Refraction, Mix Shader, Add Shader;
 - inputs: Texture Coordinate (UV, Generated, Object (of its own or another
   object), Normal in object space, Camera, Reflection), Camera Data, Fresnel,
-  Layer Weight, UV Map,
+  Layer Weight, Object Info, UV Map,
   Color Attribute, Attribute (geometry: a UV map or colour attribute by
   name), Geometry (Position, Normal, True Normal, Incoming), Value, RGB;
 - textures: Image Texture (flat projection; Linear/Closest; Repeat,
@@ -851,6 +851,18 @@ class ProgramBuilder:
         return self.emit("vector_transform", [self.input(node, "Vector", 'vector')],
                          {"type": node.vector_type, "convert_from": src, "convert_to": dst},
                          varying=src != dst)
+
+    def _n_ShaderNodeObjectInfo(self, node, sock, name, feeds):
+        # Cycles svm_node_object_info: per instance (the attributes OBJECT_MATRIX,
+        # OBJECT_INFO); Material Index the material's pass index
+        if name == "Material Index":
+            return self.emit("const", [[float(getattr(self.material, "pass_index", 0)) if self.material else 0.0]])
+        which = {"Location": "location", "Color": "color", "Alpha": "alpha", "Object Index": "index",
+                 "Random": "random"}.get(name)
+        if which is None:
+            return self._unsupported(node, feeds, f"output '{name}'")
+        self.attributes.add(shader_nodes.OBJECT_MATRIX if which == "location" else shader_nodes.OBJECT_INFO)
+        return self.emit("object_info", [], {"output": which}, varying=True)
 
     def _n_ShaderNodeCameraData(self, node, sock, name, feeds):
         # Cycles svm_node_camera: the hit in its camera space

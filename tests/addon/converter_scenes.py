@@ -79,6 +79,9 @@ one variant per plane:
   Blender world space (plane 0), world space plus Blender object space
   (strength 1.5, plane 1), their sum into the Diffuse BSDF's Normal, on
   planes tilted, rotated and scaled (1.0, 0.8, 1.3);
+- ``object_info``: Object Info's Location, Color, Alpha, Object Index,
+  Material Index and Random of two objects of different colours, pass
+  indices and names;
 - ``group``: one node group (Hue/Saturation and Math inside, a colour and
   a float input) used twice per material with different inputs, and a
   nested group.
@@ -94,7 +97,7 @@ import numpy as np
 import texture_scenes as ts
 
 # the kinds test_converters_cycles renders (and make_converter_refs.py makes)
-KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces")
+KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info")
 BENT = ("normal_coords", "normal_node", "vector_transform", "camera_nodes", "fresnel")   # the kinds on bent, tilted, smooth planes
 SAMPLES = 64   # Cycles samples per reference (pixel-centre sampling, suns: no noise but the AA filter's)
 
@@ -159,6 +162,10 @@ def _planes(scene, kind, colour_of):
             _bend(ob, k)
         if kind == "fresnel" and k == 1:
             ob.rotation_euler.x += math.pi     # (seen from behind: Cycles' backfacing branches)
+        if kind == "object_info":
+            ob.color = ((0.9, 0.4, 0.2, 0.6), (0.3, 0.8, 0.5, 0.9))[k]
+            ob.pass_index = 2 + 5 * k
+            ob.location.y = 0.4 * k
         if kind == "normal_map_spaces":
             ob.rotation_euler = ((0.25, 0.0, 0.3), (-0.2, 0.15, -0.4))[k]
             ob.scale = (1.0, 0.8, 1.3)
@@ -792,6 +799,23 @@ def _normal_map_spaces(nt, k):
     return add.outputs["Vector"], bsdf.inputs["Normal"]
 
 
+def _object_info(nt, k):
+    """Object Info's outputs into the colour (the objects' colour, alpha and
+    pass index set by _planes; the materials' pass index here)."""
+    info = nt.nodes.new("ShaderNodeObjectInfo")
+    mat = next(m for m in bpy.data.materials if m.node_tree == nt)
+    mat.pass_index = 3 + 4 * k
+    sep = nt.nodes.new("ShaderNodeSeparateXYZ")
+    nt.links.new(info.outputs["Location"], sep.inputs[0])
+    col = nt.nodes.new("ShaderNodeSeparateColor")
+    nt.links.new(info.outputs["Color"], col.inputs[0])
+    r = _math(nt, "ADD", _lin(nt, sep.outputs["X"], 0.1, 0.3), _lin(nt, col.outputs[0], 0.3, 0.0))
+    g = _math(nt, "ADD", _lin(nt, info.outputs["Random"], 0.4, 0.1), _lin(nt, info.outputs["Alpha"], 0.3, 0.0))
+    b = _math(nt, "ADD", _lin(nt, info.outputs["Object Index"], 0.05, 0.1),
+              _lin(nt, info.outputs["Material Index"], 0.04, 0.0))
+    return _rgb(nt, r, g, b)
+
+
 def _inner_group():
     """A group: Colour out = Hue/Saturation(Colour in, Saturation = 0.5 + Amount)."""
     group = bpy.data.node_groups.get("LC Inner")
@@ -873,7 +897,7 @@ CHAINS = {"hue_sat": _hue_sat, "math": _math_chain, "vector_math": _vector_math,
           "map_range_smooth": _map_range_smooth, "map_range_vector": _map_range_vector,
           "clamp_range": _clamp_range, "vector_rotate": _vector_rotate, "normal_node": _normal_node,
           "vector_transform": _vector_transform, "camera_nodes": _camera_nodes, "fresnel": _fresnel,
-          "normal_map_spaces": _normal_map_spaces}
+          "normal_map_spaces": _normal_map_spaces, "object_info": _object_info}
 
 
 def build_scene(kind: str):

@@ -31,7 +31,7 @@ def _convert(mat):
 # the Diffuse BSDF's Color): each must be named, with material and socket.
 UNSUPPORTED = ['ShaderNodeTexVoronoi', 'ShaderNodeTexWave', 'ShaderNodeTexBrick', 'ShaderNodeTexMagic',
                'ShaderNodeTexNoise', 'ShaderNodeTexWhiteNoise', 'ShaderNodeAmbientOcclusion',
-               'ShaderNodeObjectInfo', 'ShaderNodeLightPath',
+               'ShaderNodeLightPath',
                'ShaderNodeBlackbody', 'ShaderNodeWavelength', 'ShaderNodeTexSky',
                # (named by the same path; a test each since the issue 13 audit)
                'ShaderNodeTexGabor', 'ShaderNodeTexEnvironment', 'ShaderNodeTexIES', 'ShaderNodeBevel',
@@ -79,11 +79,13 @@ def test_unsupported_node_settings_are_named(addon):
     ('ShaderNodeFresnel', {}),
     ('ShaderNodeLayerWeight', {}),
     ('ShaderNodeNormalMap', {"space": 'OBJECT'}),
-    ('ShaderNodeNormalMap', {"space": 'BLENDER_WORLD'})])
+    ('ShaderNodeNormalMap', {"space": 'BLENDER_WORLD'}),
+    ('ShaderNodeObjectInfo', {})])
 def test_formerly_warned_nodes_are_native(addon, kind, setting):
     """Map Range's modes and vector type, Clamp's Range, Vector Rotate,
     Vector Transform, Camera Data, Fresnel, Layer Weight, the Normal node
-    (its Dot) and Normal Maps in object / world space become program operations, fed by the UVs,
+    (its Dot), Normal Maps in object / world space and Object Info become
+    program operations, fed by the UVs,
     without a warning or a bake (their values against Cycles:
     test_converters_cycles)."""
     mat, nt, bsdf = _material(f"Native{kind}")
@@ -102,7 +104,7 @@ def test_formerly_warned_nodes_are_native(addon, kind, setting):
     assert info.program is not None
     kinds = {op.kind for op in info.program.ops}
     assert kinds & {"map_range", "clamp", "vector_rotate", "normal_dot", "vector_transform", "camera_data",
-                    "fresnel", "normal_map_space"}, kinds
+                    "fresnel", "normal_map_space", "object_info"}, kinds
     if kind == 'ShaderNodeVectorTransform' or setting.get("space") == 'OBJECT':
         assert "object_matrix" in info.program.attributes
 
