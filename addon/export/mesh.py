@@ -533,8 +533,8 @@ def export_meshes(depsgraph, material_table, extra_attributes=()) -> MeshExport:
         group[0].append(matrix)
         group[1].append(slot_map)
         group[2].append(_object_id(objects, inst, ob))
-        if OBJECT_INFO in needed:
-            group[3].append(_object_info(objects, inst, ob))
+        # (an instance whose materials do not read Object Info: zeros, never read)
+        group[3].append(_object_info(objects, inst, ob) if OBJECT_INFO in needed else _NO_INFO)
         stats["instances"] += 1
 
     # Meshes drawn once: one batch, transformed per vertex before
@@ -560,7 +560,7 @@ def export_meshes(depsgraph, material_table, extra_attributes=()) -> MeshExport:
         parts_m.append(flat_maps[map_off[mesh_index] + slot].astype(np.int32))
         parts_o.append(np.array([groups[key][2][0] for key in single], np.int32)[mesh_index])
         if OBJECT_INFO in single_attrs:      # (each mesh's one instance's Object Info)
-            infos = np.array([groups[key][3][0] if groups[key][3] else np.zeros(6) for key in single], np.float32)
+            infos = np.array([groups[key][3][0] for key in single], np.float32)
             single_attrs[OBJECT_INFO][:] = infos[mesh_index][:, None, :]
         parts_a.append(single_attrs)
         degenerate += dropped
@@ -596,7 +596,7 @@ def export_meshes(depsgraph, material_table, extra_attributes=()) -> MeshExport:
                     _normalise_rows(out_a[..., :3])
                 elif name == OBJECT_MATRIX:      # each instance's own transform
                     out_a[:] = mats_k[:, None, None, :3, :4].reshape(k, 1, 1, 12)
-                elif name == OBJECT_INFO and len(groups[key][3]) == k:   # each instance's Object Info
+                elif name == OBJECT_INFO:        # each instance's Object Info
                     out_a[:] = np.array(groups[key][3], np.float32)[:, None, None, :]
             offset += k * t
             degenerate += local.degenerate * k
@@ -627,6 +627,9 @@ def export_meshes(depsgraph, material_table, extra_attributes=()) -> MeshExport:
     names = tuple(sorted(objects, key=lambda n: objects[n][0]))
     return MeshExport(tri_vertices, tri_normals, tri_material, warnings, stats, tri_object, names,
                       np.array([objects[n][1] for n in names], np.int32), attributes)
+
+
+_NO_INFO = [0.0] * 6
 
 
 def _object_info(objects: dict, inst, ob) -> list:

@@ -309,3 +309,41 @@ def test_average_over_many_objects_takes_the_largest(addon):
     bpy.context.view_layer.update()
     assert [ob.name for ob in largest(objects, 2)] == ["Sq1", "Sq2"]
     assert len(largest(objects, 8)) == 4
+
+
+@pytest.mark.parametrize("shared_mesh", [False, True])
+def test_object_info_is_each_objects_own(empty_scene, shared_mesh):
+    """Object Info per object, for objects drawn once and for a mesh drawn
+    twice (instanced): the exported attribute object_info holds each
+    object's colour, alpha, pass index and Cycles' random number of its
+    name (hash_uint2(hash_string(name), 0) / (2^32 - 1), matched against
+    Cycles in test_converters_cycles[object_info])."""
+    from lightcuts_addon.export.mesh import _hash_string, _hash_uint2
+    from lightcuts_addon.export.scene import export_scene
+    scene = empty_scene
+    mat, nt, bsdf = _material("Info")
+    info = nt.nodes.new('ShaderNodeObjectInfo')
+    nt.links.new(info.outputs["Color"], bsdf.inputs["Color"])
+    bpy.ops.mesh.primitive_plane_add(size=2)
+    a = bpy.context.object
+    a.data.materials.append(mat)
+    b = a.copy()
+    if not shared_mesh:
+        b.data = a.data.copy()
+    scene.collection.objects.link(b)
+    b.location.x = 3.0
+    a.color, a.pass_index = (0.9, 0.2, 0.1, 0.5), 4
+    b.color, b.pass_index = (0.1, 0.7, 0.3, 0.8), 9
+    cam = bpy.data.objects.new("Cam", bpy.data.cameras.new("Cam"))
+    cam.location = (0, 0, 9)
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    scene.collection.objects.link(bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", 'SUN')))
+    bpy.context.view_layer.update()
+    lc = export_scene(bpy.context.evaluated_depsgraph_get()).scene
+    rows = lc.corner_attributes["object_info"]                          # (T,3,6)
+    names = [lc.object_names[i] for i in lc.tri_object]
+    for ob in (a, b):
+        mine = np.array([n == ob.name for n in names])
+        want = list(ob.color) + [ob.pass_index, _hash_uint2(_hash_string(ob.name), 0) / 0xFFFFFFFF]
+        np.testing.assert_allclose(rows[mine].reshape(-1, 6), np.broadcast_to(np.float32(want), (6, 6)), atol=1e-6)
