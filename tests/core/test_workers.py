@@ -73,6 +73,79 @@ def test_processes_give_the_image_of_threads_and_of_one_thread(scene, mode, tmp_
         assert procs.stats.shafts_empty > 0
 
 
+@pytest.mark.parametrize("mode", ["indirect", "spp_4_gaussian"])
+def test_tiles_finishing_in_another_order_give_the_same_image(scene, mode, tmp_path, monkeypatch):
+    """Every pass is a function of the tile alone (a pixel's points are
+    summed within its tile, in point order), not of which tile a worker
+    (or thread) shaded before it nor of the order in which tiles finish:
+    the tiles handed to the workers last-first, and to one thread
+    last-first, give the image and every pass of one thread in order (with
+    indirect light: the clamp's compensation points, cut per point against
+    their pixel, pixel_threshold.py). (Bit for bit in every run here, the
+    Error Bound too; _assert_same keeps be82074's 1e-6 on that pass until
+    the one unexplained 1-ulp difference is understood: docs/PERFORMANCE.md,
+    "One image in every worker mode".)"""
+    cache = dict(visibility_cache_dir=str(tmp_path))
+    expected = Renderer(scene, threads=1).render(_settings(mode, threads=1, **cache))
+    run_pool, run_threads = workers.WorkerPool.run, Renderer._run_in_threads
+
+    def reversed_pool(self, setup, tasks, n_tiles, on_done, should_stop):
+        last = n_tiles - 1
+        left = run_pool(self, setup, lambda i: tasks(last - i), n_tiles,
+                        lambda i, *rest: on_done(last - i, *rest), should_stop)
+        return [last - i for i in left]
+
+    def reversed_threads(self, tiles, shade, tile_done, should_stop):
+        return run_threads(self, list(tiles)[::-1], shade, tile_done, should_stop)
+
+    monkeypatch.setattr(workers.WorkerPool, "run", reversed_pool)
+    monkeypatch.setattr(Renderer, "_run_in_threads", reversed_threads)
+    procs = Renderer(scene, threads=2).render(_settings(mode, threads=2, processes=True, **cache))
+    one = Renderer(scene, threads=1).render(_settings(mode, threads=1, **cache))
+    assert procs.stats.workers == "2 processes" and not procs.warnings
+    assert procs.stats.tiles_done == expected.stats.tiles == 9
+    _assert_same(procs, expected)
+    _assert_same(one, expected)
+
+
+def test_a_threads_spare_arrays_do_not_change_its_next_tile(scene):
+    """blockcuts keeps each thread's pool and parked arrays for its next
+    tile (a worker's, across renders too); their old contents never reach
+    a result: the same tile with the spares full of NaN, or of 1e3, gives
+    the result of fresh arrays bit for bit."""
+    from lightcuts_core import blockcuts
+    from lightcuts_core.camera import generate_rays
+    from lightcuts_core.raytrace import Tracer
+    from lightcuts_core.refiners import create_refiner, refiner_name
+    from lightcuts_core.render import shading_points
+    renderer = Renderer(scene, threads=1)
+    setup = renderer.light_setup(RenderSettings())
+    settings = _settings("block_cuts", threads=1).validate()
+    ys, xs = np.divmod(np.arange(scene.width * scene.height), scene.width)
+    origin, direction = generate_rays(scene, xs + 0.5, ys + 0.5)
+    hit, points = shading_points(scene, renderer.tri_normal_geo, origin, direction,
+                                 renderer.tracer.intersect(origin, direction))
+    rows = np.flatnonzero((xs[hit] < 16) & (ys[hit] < 16))       # one 16x16 tile
+    task = workers.TileTask(points.take(rows), np.stack([xs[hit][rows], ys[hit][rows]], axis=1))
+    tile_setup = workers.WorkerSetup(setup.scene, setup.forest, None, None, renderer.offset_scale,
+                                     create_refiner(refiner_name(settings), settings))
+    tracer = Tracer(scene.tri_vertices, threads=1)
+    blockcuts.release_spares()
+    expected = workers.shade_tile(tile_setup, tracer, task)
+    n = len(task.points) * 256 * 4
+    for value in (np.nan, 1e3):
+        pool = [np.full((3, n), value, np.float32)]
+        parked = [np.full(n, value if dt is np.float32 else (True if dt is bool else -1), dt)
+                  for dt in blockcuts._ParkedBlocks._DTYPES]
+        blockcuts._spare.pool, blockcuts._spare.parked = pool, parked
+        result = workers.shade_tile(tile_setup, tracer, task)
+        # (the tile worked in those arrays and handed them back)
+        assert blockcuts._spare.pool[0] is pool[0] and blockcuts._spare.parked[2] is parked[2]
+        for field in ("radiance", "cut_size", "shadow_rays", "error_bound", "block_size"):
+            np.testing.assert_array_equal(getattr(result, field), getattr(expected, field), err_msg=field)
+    blockcuts.release_spares()
+
+
 def test_work_in_the_workers_is_counted(scene):
     """The renderer counts the workers' rays and CPU: every shadow ray of
     the image plus the camera rays, and Embree CPU within the workers' CPU."""
