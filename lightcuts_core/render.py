@@ -742,7 +742,8 @@ class Renderer:
                 return square(rows, 2 * side)
         grid, stats, shaded = frame_grid_shaded(direct.scene, direct.forest, self.tracer, points, shade,
                                                 cache_dir=settings.visibility_cache_dir, cancel=cancel,
-                                                seed=settings.seed, blocks=blocks, interior_blocks=cut_blocks)
+                                                seed=settings.seed, blocks=blocks, interior_blocks=cut_blocks,
+                                                max_cut=settings.max_cut)
         if blocks is not None and settings.tile_size % (2 * side):
             shaded = None               # (a tile's blocks are not the pilot's)
         return grid, stats, shaded

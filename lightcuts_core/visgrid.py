@@ -668,14 +668,22 @@ class VisibilityGrid:
 
     # -- build ---------------------------------------------------------------
     @classmethod
-    def build(cls, scene, forest, tracer, cancel=None, cells=None, **params) -> "VisibilityGrid":
+    def build(cls, scene, forest, tracer, cancel=None, cells=None, cell_budget=None, **params) -> "VisibilityGrid":
         """Sampled visibility preprocess (see the module docstring).
 
         cancel: a callback checked between batches of rays; True raises
         cancel.Cancelled (nothing is built or cached). cells: optional flat
         cell ids (ix + nx * (iy + ny * iz) of grid_geometry): build only
         those of them that hold surface (the adaptive frame grid,
-        visgrid_frame.py); None: every surface cell.
+        visgrid_frame.py); None: every surface cell. cell_budget (M,)
+        float, with cells (M,): the most shadow rays each cell may cost
+        (what it can save, visgrid_frame.py; inf: no cap); a cell whose
+        rays pass it is abandoned at the end of the ray round that passed
+        it (the round doubles the pair's rays, so a cell costs at most
+        about twice its budget plus one level's first rays) and left out
+        of the grid (nothing is invisible from it: plain Lightcuts, never
+        wrong); its rays stay in stats["rays"] and its flat id in
+        stats["abandoned"].
 
         params (defaults in DEFAULT_PARAMS): cell_size (float or (3,)) or
         resolution (nx, ny, nz) or max_cells (cells along the longest axis);
@@ -711,6 +719,7 @@ class VisibilityGrid:
             # the triangles' pieces in them, with a seed of their own (a
             # cell's samples depend on the batch it was built in, never on
             # the camera: statistically the same test).
+            cell_budget_cells = np.asarray(cells, np.int64).ravel()   # (M,) the budget's order
             cells = np.unique(np.asarray(cells, np.int64))
             rng = np.random.default_rng([p["seed"], cells.size, int(cells[0]) if cells.size else 0,
                                          int(cells.sum() % (1 << 62))])
@@ -727,6 +736,13 @@ class VisibilityGrid:
             cell_flat, pts, nrms = cell_flat[keep], pts[rows], nrms[rows]
             cell_off = np.r_[0, np.cumsum(n_c[keep])]
         n_cells = cell_flat.size
+        budget = None                                   # (C,) most rays per built cell, or None
+        if cells is not None and cell_budget is not None:
+            cb = np.broadcast_to(np.asarray(cell_budget, np.float64), (np.size(cell_budget),))
+            order_b = np.argsort(np.asarray(cell_budget_cells, np.int64), kind="stable")
+            sorted_ids = np.asarray(cell_budget_cells, np.int64)[order_b]
+            k = np.minimum(np.searchsorted(sorted_ids, cell_flat), max(sorted_ids.size - 1, 0))
+            budget = np.where(sorted_ids[k] == cell_flat, cb[order_b][k], np.inf) if sorted_ids.size else None
         # (N, 3) float32: point i of cell c at row cell_off[c] + i
         pts_flat = np.ascontiguousarray(pts, np.float32)
         nrms_flat = np.ascontiguousarray(nrms, np.float32)
@@ -761,21 +777,28 @@ class VisibilityGrid:
         pc = np.repeat(np.arange(n_cells, dtype=np.int64), len(forest.roots))
         pn = np.tile(np.asarray(forest.roots, np.int64), n_cells)
         pw = np.full(pc.size, -1, np.int64)             # witness position, -1: none
+        abandoned = np.zeros(n_cells, bool)            # (C,) over its budget: left out
         for d in range(n_levels):
+            if budget is not None:                      # (the abandoned cells' pairs: no more rays)
+                live = ~abandoned[pc]
+                pc, pn, pw = pc[live], pn[live], pw[live]
             if pc.size == 0:
                 break
             need = pw < 0
             q = np.flatnonzero(need)
             pairs_traced += q.size
+            left = None if budget is None else budget - cell_rays       # (C,) rays each cell may still cost
             vis_q, wit_q, pair_rays = _test_pairs(tracer, pts_flat, nrms_flat, cell_off, pc[q], pn[q], layout,
                                                   extremes, use_ext, target, is_dir, L_node, eps,
-                                                  p["chunk_rays"], rng, cancel, ends)
+                                                  p["chunk_rays"], rng, cancel, ends, left)
             rays += int(pair_rays.sum())
             cell_rays += np.bincount(pc[q], weights=pair_rays, minlength=n_cells).astype(np.int64)
+            if budget is not None:
+                abandoned |= cell_rays > budget
             visible = ~need
             visible[q] = vis_q
             pw[q] = wit_q
-            inv = ~visible
+            inv = ~visible & ~abandoned[pc]
             marks[pc[inv], tested_index[pn[inv]]] = True
             if d + 1 >= n_levels:
                 break
@@ -794,6 +817,10 @@ class VisibilityGrid:
         # Children of invisible nodes were not tested: they inherit the mark.
         for level in layout.levels[1:n_levels]:
             marks[:, tested_index[level]] |= marks[:, tested_index[layout.parent[level]]]
+        abandoned_flat = cell_flat[abandoned]
+        if abandoned.any():                             # (over budget: no entry, nothing invisible from them)
+            cell_flat, marks, cell_rays = cell_flat[~abandoned], marks[~abandoned], cell_rays[~abandoned]
+            n_cells = cell_flat.size
 
         stats = dict(
             seconds=time.perf_counter() - t0, sample_seconds=t_samples, rays=int(rays),
@@ -801,7 +828,8 @@ class VisibilityGrid:
             cells_requested=int(cells.size) if cells is not None else -1,
             tested_nodes=int(tested.size), pairs=int(marks.size), pairs_traced=int(pairs_traced),
             invisible_pairs=int(marks.sum()),
-            invisible_fraction=float(marks.mean()) if marks.size else 0.0)
+            invisible_fraction=float(marks.mean()) if marks.size else 0.0,
+            abandoned=[int(c) for c in abandoned_flat])
         return cls(lo=lo, cell_size=cell_size, resolution=res, cell_flat=cell_flat, tested_nodes=tested,
                    node_tested=node_tested, marks=marks, stats=stats, params=p, cell_rays=cell_rays)
 
@@ -1208,7 +1236,7 @@ def _deepest_tested(forest, layout, tested_index):
 
 
 def _test_pairs(tracer, pts_flat, nrms_flat, cell_off, cell, node, layout, extremes, use_ext, target, is_dir,
-                L_node, eps, chunk_rays, rng, cancel=None, ends=None):
+                L_node, eps, chunk_rays, rng, cancel=None, ends=None, cell_left=None):
     """Sampled visibility of pairs cell (P,), node (P,): S_c * L rays each
     (S_c = cell_off[c+1] - cell_off[c] points of the cell, L = L_node[node]
     lights of the node), in rounds of 1, 2, 4, ... rays per still-undecided pair; a pair is
@@ -1217,7 +1245,9 @@ def _test_pairs(tracer, pts_flat, nrms_flat, cell_off, cell, node, layout, extre
     pair: a bijection of [0, S_c L) onto the (point, light) combinations.
     Returns visible (P,) bool, witness (P,) int64 (depth-first position of
     the light of a clear ray, -1 if none) and rays (P,) int64, the rays
-    traced per pair."""
+    traced per pair. cell_left (C,) float or None: the rays each cell may
+    still cost; after a round, the undecided pairs of a cell whose rays in
+    this call passed it get no more rays (the caller abandons the cell)."""
     n = cell.size
     visible = np.zeros(n, bool)
     witness = np.full(n, -1, np.int64)
@@ -1256,6 +1286,9 @@ def _test_pairs(tracer, pts_flat, nrms_flat, cell_off, cell, node, layout, extre
                 visible[r_pair[first]] = True
                 witness[r_pair[first]] = lpos[first]
         undecided = undecided[~visible[undecided] & (total[undecided] > m1)]
+        if cell_left is not None and undecided.size:
+            spent = np.bincount(cell, weights=rays, minlength=cell_left.size)      # (C,) this call's rays
+            undecided = undecided[spent[cell[undecided]] <= cell_left[cell[undecided]]]
         m0, step = m1, step * 2
     return visible, witness, rays
 

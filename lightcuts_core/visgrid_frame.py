@@ -61,6 +61,14 @@ of every benchmark scene. Here the frame decides:
    traces per cell; ``saving`` is the cut nodes the grid removes per
    shading point times NODE_COST_IN_RAYS, what one refined node costs in
    build rays (the refinement's work follows its cut size).
+   Budgets (counted rays, VisibilityGrid.build(cell_budget=...)): a
+   pilot cell may cost at most PILOT_BUDGET of the frame's plain work
+   bound (points x max cut x NODE_COST_IN_RAYS) shared by the pilot's
+   cells, and no cell more than its own points' bound (n_c x max cut x
+   NODE_COST_IN_RAYS); a cell past its budget is left out (plain Lightcuts
+   there), its rays spent. When the pilot's cells hold more than
+   PILOT_MIN_CELLS times its target of points, it shades a random sample
+   of their blocks (the night city: a few dense cells).
 4. The decision per missing cell c holding n_c of the frame's shading
    points: build it when it pays back in this frame,
 
@@ -114,6 +122,15 @@ PILOT_FRACTION = 0.01       # of the frame's shading points, in whole cells
 PILOT_MIN_POINTS = 256
 PILOT_MIN_CELLS = 8
 PILOT_MAX_CELLS = 48
+# When its cells hold more than PILOT_MIN_CELLS times its target of points
+# (PILOT_FRACTION of the frame's, at least PILOT_MIN_POINTS), the pilot
+# shades a random sample of their blocks, whole, of about its target. A
+# frame of few dense cells (the night city's 192 x 108 crop of the
+# 1920 x 1080 frame: 6 cells of 3,300 points each, all the pilot's) was
+# shaded whole by the pilot, in one process before the tiles' workers, and
+# with glossy points (whose samples' cuts the tiles do not take from the
+# pilot) twice (docs/first_render.md, session 15). The bench scenes' pilots
+# (1.2-2.5 times their target) are not sampled.
 MIN_BLOCKED_FRACTION = 0.05  # fewer blocked shadow rays: the grid cannot pay
 PROBE_RAYS_PER_POINT = 8    # the probe before the pilot: rays per pilot point to random lights
 PROBE_CELLS_FACTOR = 4      # the probe's cells: this many times the pilot's (the next ones of its draw)
@@ -157,6 +174,17 @@ PROBE_MIN_MARKABLE = 0.17
 # of a 0.3 CPU s render): the pilot then stops before its build.
 PILOT_MIN_INTERIOR_BLOCKS = PILOT_MIN_CELLS
 MAX_BATCHES = 3             # builds per render (the cost is re-counted on each)
+# The pilot's build spends at most this share of the frame's plain work
+# bound (its points x max cut x NODE_COST_IN_RAYS), shared evenly by its
+# cells; a cell past its share is left unbuilt (its rays spent: at most
+# about twice its share). It binds where one cell costs as much as a
+# frame's refinement: the night city (146,348 lights, 2.46M triangles; a
+# 192 x 108 crop of its 1920 x 1080 frame: 6 cells, 976,208 rays per cell,
+# a grid that saved 2.4 of 1,483 cut nodes per point; docs/first_render.md,
+# session 15). The bench scenes' pilot cells cost 4,800-35,000 rays on
+# average, under their shares (38,000-288,000 rays per cell at 320x240 and
+# 640x480).
+PILOT_BUDGET = 0.005
 # What one cut node of the plain refinement costs, in shadow rays of the
 # grid's build: the pilots of the partition room, the 4,000-light room and
 # the conference room (160x120, per-pixel and block cuts, 2 threads) timed
@@ -168,7 +196,11 @@ NODE_COST_IN_RAYS = 1.5
 @dataclasses.dataclass
 class PilotFigures:
     """What the pilot measured (per scene state, cached): blocked_fraction
-    of the plain pilot's shadow rays; cost, the shadow rays traced per
+    of the plain pilot's shadow rays (the cuts' rays towards their
+    representatives; the probe's when the pilot stopped before shading, or
+    shaded none plain); probe_blocked, of the probe's rays (towards random
+    lights on the point's side: a different figure, 0.4-0.7 where the cuts'
+    rays are 0.1-0.8; docs/first_render.md, session 15); cost, the shadow rays traced per
     built cell; saving, the build rays' worth of refinement saved per
     shading point with the grid (cut nodes removed x NODE_COST_IN_RAYS;
     <= 0: none); points and cells of the pilot; seconds the pilot took
@@ -182,6 +214,7 @@ class PilotFigures:
     cells: int
     seconds: float
     frame_points: int = 0       # the shading points of the frame it sampled (0: unknown, an older entry)
+    probe_blocked: float = float("nan")     # the probe's blocked fraction (NaN: an older entry)
 
     def pays(self, n_points: np.ndarray) -> np.ndarray:
         """(M,) bool for cells holding n_points (M,) shading points:
@@ -199,7 +232,8 @@ class FrameGridStats:
     state, after an edit: its built cells whose key still matches, kept,
     and the others, built again where they pay; visgrid_keys.py),
     points_reused (the pilot's points whose cuts are the image's,
-    PilotShading), cells_built (built by this render, the pilot's included),
+    PilotShading), cells_abandoned (built past their budget, what they
+    could save: left out, their rays spent), cells_built (built by this render, the pilot's included),
     cells_in_grid (in the grid used), from_cache (the pilot's figures came
     from the cache), pilot (PilotFigures or None), seconds (process CPU of
     the whole step), warnings (what went wrong with the cache)."""
@@ -212,6 +246,7 @@ class FrameGridStats:
     cells_reused: int = 0
     cells_dropped: int = 0
     points_reused: int = 0
+    cells_abandoned: int = 0
     pilot: PilotFigures | None = None
     seconds: float = 0.0
     warnings: list = dataclasses.field(default_factory=list)
@@ -576,7 +611,7 @@ def frame_grid(scene, forest, tracer, points, shade, cache_dir=None, cancel=None
 
 
 def frame_grid_shaded(scene, forest, tracer, points, shade, cache_dir=None, cancel=None, seed=0, blocks=None,
-                      interior_blocks=None):
+                      interior_blocks=None, max_cut=None):
     """The visibility grid for this frame's shading points, or None.
 
     scene, forest: the direct lights the grid is built on; points:
@@ -587,7 +622,8 @@ def frame_grid_shaded(scene, forest, tracer, points, shade, cache_dir=None, canc
     block cuts the window of four blocks that blockcuts._normal_groups may
     regroup: a point's cut depends on its window's points; None: every
     point its own cut); interior_blocks (P,) int64 or None (= blocks):
-    the blocks whose points share a cut, for the pilot's saving. Returns
+    the blocks whose points share a cut, for the pilot's saving; max_cut:
+    the render's max cut or None (the pilot cells' build budget). Returns
     (grid or None, FrameGridStats (its warnings are those of
     VisibilityGrid.load_or_build), PilotShading of points the pilot
     shaded with the grid the tiles get for them, or None)."""
@@ -629,10 +665,14 @@ def frame_grid_shaded(scene, forest, tracer, points, shade, cache_dir=None, canc
         try:
             pilot, pilot_grid, pilot_cells, shaded = _pilot(scene, forest, tracer, points, (lo, cell_size, res),
                                                             needed[missing], per_cell[missing], shade, cancel, seed,
-                                                            blocks, interior_blocks)
+                                                            blocks, interior_blocks, max_cut)
         finally:
             release_spares()   # (the pilot's block-cut buffers, unused after it: in processes the tiles run in the workers)
-        grid = merged(grid, pilot_grid) if pilot_grid is not None else grid
+        if pilot_grid is not None:
+            stats.cells_abandoned += int(np.size(pilot_grid.stats.get("abandoned", ())))
+        # (a pilot grid of no cell, every one past its budget: none, so that
+        # the entry holds the tried cells' keys only, not the scene's)
+        grid = merged(grid, pilot_grid) if pilot_grid is not None and pilot_grid.n_cells else grid
         tried = np.union1d(tried, pilot_cells)
         missing &= ~np.isin(needed, pilot_cells)
         stats.cells_built += int(pilot_cells.size) if pilot_grid is not None else 0
@@ -643,7 +683,15 @@ def frame_grid_shaded(scene, forest, tracer, points, shade, cache_dir=None, canc
         build = needed[pays]
         if build.size == 0:
             break
-        new = VisibilityGrid.build(scene, forest, tracer, cancel=cancel, cells=build)
+        # (each cell at most what it could save were every cut node of its
+        # points removed: n_c * max_cut * NODE_COST_IN_RAYS. Not the pilot's
+        # mean saving: a cell's cost grows with its marks, and so does its
+        # saving -- the partition room at 160x120 left 32 of its 161 cells
+        # out at that break-even)
+        new = VisibilityGrid.build(scene, forest, tracer, cancel=cancel, cells=build,
+                                   cell_budget=None if max_cut is None
+                                   else per_cell[pays] * float(max_cut) * NODE_COST_IN_RAYS)
+        stats.cells_abandoned += int(np.size(new.stats.get("abandoned", ())))
         if build.size >= pilot.cells:
             # The rays per cell of a bigger sample of cells: a better cost,
             # kept for later renders; cells that pay at the new cost are
@@ -673,7 +721,7 @@ def frame_grid_shaded(scene, forest, tracer, points, shade, cache_dir=None, canc
 
 
 def _pilot(scene, forest, tracer, points, geometry, cells, per_cell, shade, cancel, seed, blocks=None,
-           interior_blocks=None):
+           interior_blocks=None, max_cut=None):
     """Measure what the grid saves and costs on a few random cells of
     ``cells`` (M,) (holding per_cell (M,) shading points; geometry: the grid's
     lo, cell_size, res). Returns
@@ -714,7 +762,13 @@ def _pilot(scene, forest, tracer, points, geometry, cells, per_cell, shade, canc
         # frame of few points per cell: the grid built there would save
         # less than its build)
         return (PilotFigures(probe, float("inf"), 0.0, int(index.size), int(pick.size),
-                             time.process_time() - c0, len(points.position)), None, pick, None)
+                             time.process_time() - c0, len(points.position), probe), None, pick, None)
+    # (a frame of few dense cells: the pilot's cells hold far more points
+    # than its target; it shades a random sample of their blocks, whole:
+    # the saving per point is measured on a sample, the cost per cell on
+    # whole cells, the rest of the cells' points are shaded by the tiles)
+    if index.size > PILOT_MIN_CELLS * target:
+        index = _sampled_blocks(index, blocks, target, np.random.default_rng([seed, 7212]))
     # The pilot's blocks, whole: every point of the frame in a block that
     # holds a pilot cell's point (with block cuts a block's points share a
     # cut; a block reaching other cells is "interior" when it does not).
@@ -732,8 +786,16 @@ def _pilot(scene, forest, tracer, points, geometry, cells, per_cell, shade, canc
     # PILOT_MIN_INTERIOR_BLOCKS; they are known before the build)
     if int(np.unique(cut_block[interior]).size) < PILOT_MIN_INTERIOR_BLOCKS:
         return (PilotFigures(probe, float("inf"), 0.0, int(index.size), int(pick.size),
-                             time.process_time() - c0, len(points.position)), None, pick, None)
-    grid = VisibilityGrid.build(scene, forest, tracer, cancel=cancel, cells=pick)
+                             time.process_time() - c0, len(points.position), probe), None, pick, None)
+    # (a pilot cell costs at most what it could save were every cut node of
+    # its points removed, n_c * max_cut * NODE_COST_IN_RAYS, and the pilot's
+    # cells together PILOT_BUDGET of the frame's plain work at most, P *
+    # max_cut * NODE_COST_IN_RAYS: a cell past it is left unbuilt)
+    budget = None
+    if max_cut is not None:
+        bound = float(max_cut) * NODE_COST_IN_RAYS                      # build rays per point, at most
+        budget = np.minimum(per_cell[order[:n]] * bound, PILOT_BUDGET * len(points.position) * bound / n)
+    grid = VisibilityGrid.build(scene, forest, tracer, cancel=cancel, cells=cells[order[:n]], cell_budget=budget)
     cost = grid.stats["rays"] / max(pick.size, 1)       # shadow rays per built cell
     # Shaded with the grid in two calls, by whole blocks: the blocks with
     # a point in a marked cell (a cell holding a mark), and the others
@@ -746,6 +808,11 @@ def _pilot(scene, forest, tracer, points, geometry, cells, per_cell, shade, canc
              for i, (rows, lookup, counting) in enumerate(runs) if rows.size}
     with_grid = merge_results(shade_index.size, *[(runs[i][0], res) for i, res in parts.items()])
     removed = 0.0                                       # cut nodes the grid removes, over the interior blocks
+    # (the runs whose shadow rays are plain Lightcuts' count for the blocked
+    # fraction: the unmarked blocks', the marked blocks' where no lookup
+    # answered "invisible", the plain re-shading's; not the marked blocks'
+    # shaded with a grid that hid clusters, whose blocked rays it removed)
+    plain_runs = [0] + ([1] if not looked_up.invisible_hits else [])
     if looked_up.invisible_hits and (marked & interior).any():
         # (a lookup answered "invisible": the plain cuts of the interior
         # blocks that touch a marked cell tell what that saved; a block is
@@ -755,9 +822,10 @@ def _pilot(scene, forest, tracer, points, geometry, cells, per_cell, shade, canc
         plain = _shade_runs(shade, shade_index, rows, block, None, counting)
         removed = float(np.sum(plain.cut_size) - np.sum(with_grid.cut_size[rows]))
         runs[1] = (rows, None, counting)
-    # (of the plain cuts' shadow rays: where no lookup answered "invisible"
-    # the cuts with the grid are the plain ones)
-    blocked = sum(r[2].blocked for r in runs) / max(sum(r[2].rays for r in runs), 1)
+        plain_runs = [0, 1]
+    # (of the plain cuts' shadow rays; none traced: the probe's figure)
+    plain_rays = sum(runs[i][2].rays for i in plain_runs)
+    blocked = sum(runs[i][2].blocked for i in plain_runs) / plain_rays if plain_rays else probe
     if blocked < MIN_BLOCKED_FRACTION:
         removed = 0.0
     # saving per point = (cut nodes removed per point) x NODE_COST_IN_RAYS,
@@ -770,8 +838,24 @@ def _pilot(scene, forest, tracer, points, geometry, cells, per_cell, shade, canc
         if keys_big.size:
             shaded = shaded.restricted(~np.isin(block, keys_big))
     return (PilotFigures(blocked, cost, saving, int(index.size), int(pick.size), time.process_time() - c0,
-                         len(points.position)),
+                         len(points.position), probe),
             grid, pick, shaded)
+
+
+def _sampled_blocks(index: np.ndarray, blocks, most: float, rng) -> np.ndarray:
+    """The points index (Q,) sorted, or when they are more than ``most``
+    those of a random sample of their blocks (blocks(rows) -> (R,) int64,
+    None: a block per point) holding about ``most`` of them (whole blocks,
+    in a random order, until the count reaches it), sorted."""
+    if index.size <= most:
+        return index
+    block = index if blocks is None else np.asarray(blocks(index), np.int64)              # (Q,)
+    keys, inverse, count = np.unique(block, return_inverse=True, return_counts=True)       # (B,)
+    order = rng.permutation(keys.size)
+    n = int(np.searchsorted(np.cumsum(count[order]), most) + 1)                           # blocks to reach it
+    keep = np.zeros(keys.size, bool)
+    keep[order[:n]] = True
+    return index[keep[inverse]]
 
 
 def _point_chunk() -> int:

@@ -112,6 +112,86 @@ def test_the_build_counts_its_rays_per_cell(partition):
     assert m.cell_rays.tolist() == [rays[c] for c in m.cell_flat.tolist()]
 
 
+def test_a_cell_past_its_budget_is_left_out(partition):
+    """VisibilityGrid.build(cell_budget=...): an infinite budget builds the
+    same grid as none; a budget of 0 rays traces one ray per root of each
+    cell (the first round) and keeps no cell; a budget of half each cell's
+    rays leaves out the cells past it (stats["abandoned"]), keeps only cells
+    within it, and costs fewer rays than the build without budget."""
+    scene, forest, tracer, surface_cells = partition
+    pick = np.sort(np.random.default_rng(8).choice(surface_cells, 60, replace=False))
+    free = VisibilityGrid.build(scene, forest, tracer, cells=pick)
+    same = VisibilityGrid.build(scene, forest, tracer, cells=pick, cell_budget=np.full(pick.size, np.inf))
+    assert np.array_equal(same.cell_flat, free.cell_flat) and np.array_equal(same.marks, free.marks)
+    assert same.stats["rays"] == free.stats["rays"] and same.stats["abandoned"] == []
+    none = VisibilityGrid.build(scene, forest, tracer, cells=pick, cell_budget=np.zeros(pick.size))
+    assert none.n_cells == 0 and sorted(none.stats["abandoned"]) == free.cell_flat.tolist()
+    assert none.stats["rays"] == free.n_cells * len(forest.roots)
+    # (budgets in the order of the cells given, here reversed)
+    half = dict(zip(free.cell_flat.tolist(), (free.cell_rays / 2).tolist()))
+    given = pick[::-1]
+    budget = np.array([half.get(c, np.inf) for c in given.tolist()])
+    cut = VisibilityGrid.build(scene, forest, tracer, cells=given, cell_budget=budget)
+    assert cut.stats["abandoned"] and cut.stats["rays"] < free.stats["rays"]
+    assert not np.isin(cut.stats["abandoned"], cut.cell_flat).any()
+    assert np.all(cut.cell_rays <= np.array([half[c] for c in cut.cell_flat.tolist()]))
+    assert sorted(cut.stats["abandoned"] + cut.cell_flat.tolist()) == free.cell_flat.tolist()
+
+
+class _Rays:
+    """A tracer counting the shadow rays traced and blocked."""
+
+    def __init__(self, tracer):
+        self._tracer, self.rays, self.blocked = tracer, 0, 0
+
+    def occluded(self, origin, direction, tfar, threads=None):
+        out = self._tracer.occluded(origin, direction, tfar, threads=threads)
+        self.rays, self.blocked = self.rays + out.size, self.blocked + int(np.count_nonzero(out))
+        return out
+
+    def __getattr__(self, name):
+        return getattr(self._tracer, name)
+
+
+def test_the_pilots_blocked_fraction_counts_plain_shadow_rays(tmp_path, monkeypatch):
+    """PilotFigures.blocked_fraction is of plain Lightcuts' shadow rays: the
+    pilot's shadings whose cuts are the plain ones (found here by shading
+    the same points without the grid), never those with a grid that hid
+    blocked clusters (their blocked rays it removed: in the partition room
+    the figure fell well below the probe's). The case: no cut block lies
+    whole in the pilot's cells (one block for the frame), so the marked
+    blocks are not shaded again plain. probe_blocked is the probe's."""
+    from lightcuts_core import visgrid_frame
+    from lightcuts_core.visgrid_frame import frame_grid_shaded
+    monkeypatch.setattr(visgrid_frame, "PILOT_MIN_INTERIOR_BLOCKS", 0)
+    scene = testscenes.partition_room(2000, 160, 120)
+    renderer, points, shade, _ = _frame(scene, 160, 120)
+    xy = np.stack(np.divmod(np.arange(160 * 120), 160)[::-1], 1)      # (the frame's pixels, row-major)
+    assert len(points.position) == xy.shape[0]
+    calls = []
+
+    def recording(index, grid, tracer):
+        counter = _Rays(tracer)
+        res = shade(index, grid, counter)
+        plain = grid is None or np.array_equal(res.cut_size, shade(index, None, renderer.tracer).cut_size)
+        calls.append((counter.rays, counter.blocked, plain))
+        return res
+
+    probed = []
+    real_probe = visgrid_frame._probe
+    monkeypatch.setattr(visgrid_frame, "_probe", lambda *a, **k: probed.append(real_probe(*a, **k)) or probed[-1])
+    grid, stats, _ = frame_grid_shaded(scene, renderer.forest, renderer.tracer, points, recording,
+                                       cache_dir=str(tmp_path), blocks=lambda rows: (xy[rows, 1] // 8) * 21 + xy[rows, 0] // 8,
+                                       interior_blocks=lambda rows: np.zeros(rows.size, np.int64))
+    pilot = stats.pilot
+    assert grid is not None and grid.marks.any() and any(not plain for _, _, plain in calls)
+    rays = sum(r for r, _, plain in calls if plain)
+    blocked = sum(b for _, b, plain in calls if plain)
+    assert pilot.probe_blocked == probed[0][0]
+    assert pilot.blocked_fraction == (blocked / rays if rays else probed[0][0])
+    renderer.close()
+
+
 def _frame(scene, width, height):
     """The frame's shading points and pixels, and a shade(index, grid,
     tracer) for frame_grid, as the Renderer has them."""
@@ -228,18 +308,28 @@ def test_adaptive_render_against_the_reference_and_warm_cache(tmp_path):
     renderer.close()
 
 
-@pytest.mark.parametrize("block_cuts,chunk", [(True, None), (False, None), (True, 64)],
-                         ids=["block cuts", "a cut per point", "block cuts, runs of 64 points"])
-def test_the_pilots_points_are_shaded_once(tmp_path, monkeypatch, block_cuts, chunk):
+@pytest.mark.parametrize("block_cuts,chunk,sampled", [(True, None, False), (False, None, False), (True, 64, False),
+                                                      (True, None, True), (False, None, True)],
+                         ids=["block cuts", "a cut per point", "block cuts, runs of 64 points",
+                              "block cuts, a sample of the pilot cells' blocks", "a cut per point, sampled"])
+def test_the_pilots_points_are_shaded_once(tmp_path, monkeypatch, block_cuts, chunk, sampled):
     """The tiles skip the points whose cuts the pilot made (with block
     cuts: whole blocks of them; the pilot's runs of refiners.POINT_CHUNK
     points are cut between blocks) and the image takes the pilot's: the
     tiles shade that many fewer points, and the image and its cut sizes
-    are those of a warm render, which runs no pilot."""
+    are those of a warm render, which runs no pilot. Sampled: the pilot's
+    cells hold more than PILOT_MIN_CELLS times its target of points (here
+    a target of 24 points: the 8 cells hold ~340), and it shades a random
+    sample of their blocks, about its target."""
     from lightcuts_core import render as render_module
+    from lightcuts_core import visgrid_frame
     if chunk:
         monkeypatch.setattr(refiners, "POINT_CHUNK", chunk)
         monkeypatch.setattr(render_module, "POINT_CHUNK", chunk)
+    if sampled:
+        monkeypatch.setattr(visgrid_frame, "PILOT_MIN_POINTS", 24)
+        monkeypatch.setattr(visgrid_frame, "PILOT_FRACTION", 1e-4)
+        monkeypatch.setattr(visgrid_frame, "PILOT_MIN_INTERIOR_BLOCKS", 1)
     scene = testscenes.partition_room(2000, 160, 120)
     renderer = Renderer(scene, threads=1)
     settings = RenderSettings(threads=1, processes=False, block_cuts=block_cuts, visibility_cache_dir=str(tmp_path))
@@ -261,6 +351,11 @@ def test_the_pilots_points_are_shaded_once(tmp_path, monkeypatch, block_cuts, ch
     cold = renderer.render(settings)
     pilot = cold.stats.visibility_frame.pilot
     assert pilot is not None and reused[0] > 0
+    if sampled:
+        # (its target, passed by less than one shading unit: a window of four blocks, or a point)
+        side = 1 << max(0, int(np.ceil(np.log2(max(settings.block_size, 1)))))
+        assert pilot.points < 24 + ((2 * side) ** 2 if block_cuts else 1)
+        assert cold.stats.visibility_frame.cells_built >= 8 and pilot.cells >= 8
     if not block_cuts:
         assert reused[0] == pilot.points
     n_points = cold.stats.shading_points
@@ -588,5 +683,8 @@ def test_few_interior_blocks_build_no_pilot_cells(tmp_path, monkeypatch):
         assert frame.cells_built == 0 and frame.cells_in_grid == 0 and frame.points_reused == 0, frame
         assert frame.pilot.saving == 0 and not np.isfinite(frame.pilot.cost)
     monkeypatch.setattr(visgrid_frame, "PILOT_MIN_INTERIOR_BLOCKS", 0)
+    # (and the pilot's build budget off: at 96x72, PILOT_BUDGET of the frame's
+    # bound is ~2,900 rays per pilot cell, and 17 of the 18 cells are left out)
+    monkeypatch.setattr(visgrid_frame, "PILOT_BUDGET", float("inf"))
     frame = cold(scene, tmp_path / "gate-off", 7)
     assert frame.cells_built > frame.pilot.cells > 0, frame

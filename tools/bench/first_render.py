@@ -212,9 +212,12 @@ def _rows(name, scene, modes, threads, repeat, out, seed_kw):
                 c = med[ROWS[mode][0][0]]
                 ratio += f" | cold/warm wall x{c['wall'] / m['wall']:.2f} cpu x{c['cpu'] / m['cpu']:.2f}"
             pilot = frame.get("pilot") or {}
-            extra = (f" | pilot blocked {pilot['blocked_fraction']:.0%} cost {pilot['cost']:.0f} rays/cell "
+            extra = (f" | probe blocked {pilot.get('probe_blocked', float('nan')):.0%}, pilot's cuts' rays blocked "
+                     f"{pilot['blocked_fraction']:.0%}, cost {pilot['cost']:.0f} rays/cell "
                      f"saving {pilot['saving']:.1f} rays/pt"
                      if pilot and cold else "")
+            if frame.get("cells_abandoned"):
+                cells += f", {frame['cells_abandoned']} past their budget (left out)"
             pre_cpu = f" ({m['pre_cpu']:.2f} cpu)" if frame else ""
             print(f"{name:16s} {label:14s} | wall {m['wall']:6.2f} s cpu {m['cpu']:6.2f} s | preprocess "
                   f"{m['pre']:5.2f} s{pre_cpu} | cut {m['cut']:6.1f} | {cells}{ratio}{extra}", file=out, flush=True)

@@ -85,7 +85,7 @@ def main(argv=None) -> int:
             p = stats.pilot if stats is not None else None
             pilot = "-"
             if p is not None and np.isfinite(p.cost) and p.cost > 0:
-                pilot = (f"cost {p.cost:.0f} rays/cell saving {p.saving:.1f} rays/pt "
+                pilot = (f"pilot's cuts' rays blocked {p.blocked_fraction:.3f} cost {p.cost:.0f} rays/cell saving {p.saving:.1f} rays/pt "
                          f"S/C {p.saving * p.points / (p.cost * p.cells):.2f}")
             probed = (f"blocked {probe[0]:.3f} share {probe[1]:.3f} of {probe[2]} points" if probe
                       else "no probe")
