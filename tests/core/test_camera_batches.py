@@ -60,6 +60,7 @@ def test_batches_of_tiles_give_the_image_of_one_batch(case, tmp_path, monkeypatc
         # case would render without a grid)
         from lightcuts_core import visgrid_frame
         monkeypatch.setattr(visgrid_frame, "PILOT_MIN_INTERIOR_BLOCKS", 0)
+        monkeypatch.setattr(visgrid_frame, "PILOT_BUDGET", float("inf"))   # (nor its build budget)
     one = _render(make, kw, tmp_path / "one")
     # (8x8 tiles, 1 to 4 samples per pixel: about 3 tiles per batch)
     monkeypatch.setattr(render_module, "CAMERA_BATCH_SAMPLES", 200)
@@ -106,6 +107,7 @@ def test_cuts_per_point_in_chunks_give_the_image_of_one_call(case, tmp_path, mon
         # case would render without a grid)
         from lightcuts_core import visgrid_frame
         monkeypatch.setattr(visgrid_frame, "PILOT_MIN_INTERIOR_BLOCKS", 0)
+        monkeypatch.setattr(visgrid_frame, "PILOT_BUDGET", float("inf"))   # (nor its build budget)
     one = _render(make, kw, tmp_path / "one")
     monkeypatch.setattr(refiners, "POINT_CHUNK", 7)
     chunked = _render(make, kw, tmp_path / "chunked")

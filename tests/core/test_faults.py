@@ -207,6 +207,8 @@ def test_render_with_a_damaged_entry_gives_the_right_image(tmp_path, monkeypatch
     # (a 16x12 frame has fewer cut blocks inside the pilot's cells than the
     # gate asks: without it the entry holds no cells, hence no marks)
     monkeypatch.setattr(visgrid_frame, "PILOT_MIN_INTERIOR_BLOCKS", 0)
+    # (nor the pilot's build budget, 0.5% of a 192-point frame's work: every cell past it)
+    monkeypatch.setattr(visgrid_frame, "PILOT_BUDGET", float("inf"))
     scene = testscenes.partition_room(200, width=16, height=12)
     settings = RenderSettings(threads=1, processes=False, visibility_cache_dir=str(tmp_path))
     first = render(scene, settings)
