@@ -130,7 +130,7 @@ PILOT_MAX_CELLS = 48
 # shaded whole by the pilot, in one process before the tiles' workers, and
 # with glossy points (whose samples' cuts the tiles do not take from the
 # pilot) twice (docs/first_render.md, session 15). The bench scenes' pilots
-# (1.2-2.5 times their target) are not sampled.
+# (about 1-2.5 times their target) are not sampled.
 MIN_BLOCKED_FRACTION = 0.05  # fewer blocked shadow rays: the grid cannot pay
 PROBE_RAYS_PER_POINT = 8    # the probe before the pilot: rays per pilot point to random lights
 PROBE_CELLS_FACTOR = 4      # the probe's cells: this many times the pilot's (the next ones of its draw)
