@@ -428,12 +428,15 @@ def test_damaged_frame_entry_rebuilt_with_a_warning(tmp_path, damage):
     renderer.close()
 
 
-def test_the_same_frame_builds_the_same_cells_every_run(tmp_path):
+def test_the_same_frame_builds_the_same_cells_every_run(tmp_path, monkeypatch):
     """The decision is counted work (rays, cut nodes), never a timing: two
     first renders of one scene, each with an empty cache, build the same
     cells and give the same image and cut sizes (with CPU timings the
     partition room's Cut Size pass differed in ~400 of 3,072 pixels from
-    run to run)."""
+    run to run). (The pilot's build budget off: 0.5% of this 3,072-point
+    frame's bound is ~2,900 rays per pilot cell, and every cell is past it.)"""
+    from lightcuts_core import visgrid_frame
+    monkeypatch.setattr(visgrid_frame, "PILOT_BUDGET", float("inf"))
     scene = testscenes.partition_room(400, 64, 48)
     results = []
     for run in range(2):
