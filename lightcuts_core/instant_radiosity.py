@@ -56,6 +56,13 @@ particle came from. Glossy lobes (mat_specular) are ignored: they reflect
 nothing into VPLs (VPLs are purely diffuse; the glossy part of the light is
 lost from the indirect light, a documented bias for glossy scenes).
 
+Partly covering surfaces (a material's alpha a < 1: Blender's alpha mixes
+the BSDF, weight a, with a transparent BSDF, weight 1 - a, as Cycles renders
+it): a of the arriving flux meets the BSDF (the VPL carries rho a Phi) and
+(1 - a) Phi goes straight on to the next surface within the same diffuse
+bounce, split deterministically, through up to TRANSPARENT_SHADOW_LAYERS
+surfaces as the shadow rays (_surface_hits; before, that part was absorbed).
+
 Paths continue for ``bounces`` > 1 with a cosine-weighted direction about
 that normal (the distribution of the light leaving the Lambertian VPL) and
 power rho * Phi. Russian roulette (on by default; Keller 1997 continues a
@@ -94,7 +101,7 @@ from .cancel import check as check_cancel
 from .conversions import concentric_disk
 from .scene import LIGHT_KINDS, face_normals
 from .shading import LUMINANCE, orthonormal_basis
-from .shadow import shadow_offset
+from .shadow import TRANSPARENT_SHADOW_LAYERS, shadow_offset
 from .surface import SurfaceHit, evaluate_surface
 
 _LUM64 = LUMINANCE.astype(np.float64)
@@ -388,11 +395,12 @@ def _emit(scene, n: int, rng: np.random.Generator, offset: float):
 # --------------------------------------------------------------------------
 # particle tracing
 # --------------------------------------------------------------------------
-def _albedo(scene, tri, u, v, position, direction, geo_normal) -> np.ndarray:
-    """(H,3) float64 diffuse albedo rho at particle hits, from the material
-    evaluated at the hit (surface.evaluate_surface: textures, attributes;
-    the interpolated normal). Alpha weights it (the transparent part lets
-    the particle through, not modelled: it is absorbed)."""
+def _albedo(scene, tri, u, v, position, direction, geo_normal) -> tuple:
+    """((H,3) float64 diffuse albedo rho, (H,) float64 coverage alpha) at
+    particle hits, from the material evaluated at the hit
+    (surface.evaluate_surface: textures, attributes; the interpolated
+    normal). The surface scatters alpha of the flux (rho alpha Phi leaves it
+    diffusely), the rest goes straight on (_surface_hits)."""
     n = scene.tri_normals[tri].astype(np.float64)
     uu = np.asarray(u, np.float64)[:, None]
     vv = np.asarray(v, np.float64)[:, None]
@@ -402,7 +410,66 @@ def _albedo(scene, tri, u, v, position, direction, geo_normal) -> np.ndarray:
         tri=tri, u=np.asarray(u, np.float32), v=np.asarray(v, np.float32),
         position=np.ascontiguousarray(position, np.float32), direction=np.ascontiguousarray(direction, np.float32),
         normal=np.ascontiguousarray(shading, np.float32), geo_normal=np.ascontiguousarray(geo_normal, np.float32)))
-    return sample.diffuse.astype(np.float64) * sample.alpha.astype(np.float64)[:, None]
+    return sample.diffuse.astype(np.float64), sample.alpha.astype(np.float64)
+
+
+@dataclasses.dataclass
+class _ParticleHits:
+    """The surfaces a bounce's particles meet (H rows): position (H,3)
+    float64, geo_normal (H,3) facing the incoming side, direction (H,3) the
+    incoming direction, tri (H,) int, rho (H,3) diffuse albedo times alpha,
+    power (H,3) the flux arriving (before alpha), source (H,) int32, alpha
+    (H,) the surface's coverage."""
+
+    position: np.ndarray
+    geo_normal: np.ndarray
+    direction: np.ndarray
+    tri: np.ndarray
+    rho: np.ndarray
+    power: np.ndarray
+    source: np.ndarray
+    alpha: np.ndarray
+
+
+def _surface_hits(scene, tracer, origin, direction, power, source, offset, geo_normals) -> _ParticleHits:
+    """Trace one bounce of particles (R rows) to the surfaces they meet.
+
+    Blender's alpha mixes a surface's BSDF (weight alpha) with a transparent
+    BSDF (weight 1 - alpha), as Cycles renders it: of the flux Phi arriving,
+    alpha Phi meets the BSDF (rho alpha Phi leaves diffusely: the VPL) and
+    (1 - alpha) Phi goes straight on, deterministically split (no random
+    numbers: an opaque scene's particles are unchanged). The part going on
+    meets the next surface within the same diffuse bounce (a transparent
+    bounce is not a diffuse one), up to TRANSPARENT_SHADOW_LAYERS surfaces
+    (Cycles' default max_transparent_bounces, as the shadow rays); beyond
+    them it is absorbed. Alpha is the evaluated one (textured alpha
+    included); where every hit is opaque, one layer."""
+    parts = []
+    layers = TRANSPARENT_SHADOW_LAYERS
+    for layer in range(layers + 1):
+        hits = tracer.intersect(origin.astype(np.float32), direction.astype(np.float32))
+        hit = np.flatnonzero((hits.tri >= 0) & np.isfinite(hits.t))
+        tri = hits.tri[hit]
+        v = scene.tri_vertices[tri].astype(np.float64)                 # (H,3,3)
+        bu = hits.u[hit].astype(np.float64)[:, None]
+        bv = hits.v[hit].astype(np.float64)[:, None]
+        p = v[:, 0] + bu * (v[:, 1] - v[:, 0]) + bv * (v[:, 2] - v[:, 0])
+        ng = geo_normals[tri].astype(np.float64)
+        wi = direction[hit]
+        ng[(ng * wi).sum(1) > 0] *= -1                                 # face the incoming side
+        rho, alpha = _albedo(scene, tri, hits.u[hit], hits.v[hit], p, wi, ng)
+        arriving = power[hit]
+        parts.append((p, ng, wi, tri, rho * alpha[:, None], arriving, source[hit], alpha))
+        on = np.flatnonzero(alpha < 1) if layer < layers else np.zeros(0, np.int64)
+        if on.size == 0:
+            break
+        # (1 - alpha) Phi straight on, from just past the surface
+        origin = p[on] - offset * ng[on]
+        direction = wi[on]
+        power = arriving[on] * (1.0 - alpha[on])[:, None]
+        source = source[hit][on]
+    cols = [np.concatenate(c) if len(parts) > 1 else c[0] for c in zip(*parts)]
+    return _ParticleHits(*cols)
 
 
 def _trace(scene, tracer, n, bounces, rng, russian_roulette, offset, geo_normals, cancel=None):
@@ -419,23 +486,15 @@ def _trace(scene, tracer, n, bounces, rng, russian_roulette, offset, geo_normals
         if origin.shape[0] == 0:
             break
         check_cancel(cancel)
-        hits = tracer.intersect(origin.astype(np.float32), direction.astype(np.float32))
-        hit = np.flatnonzero((hits.tri >= 0) & np.isfinite(hits.t))
-        arriving = power[hit]
-        info = {"rays": int(origin.shape[0]), "hits": int(hit.size),
+        met = _surface_hits(scene, tracer, origin, direction, power, source, offset, geo_normals)
+        # the flux meeting a BSDF: alpha Phi of what arrives (opaque: all);
+        # escaped: the rest (missed everything, or absorbed past the layers)
+        arriving = met.power * met.alpha[:, None]
+        info = {"rays": int(origin.shape[0]), "hits": int(len(met.tri)),
                 "flux_escaped": (power.sum(0) - arriving.sum(0)),
                 "flux_arriving": arriving.sum(0)}
-        tri = hits.tri[hit]
-        source = source[hit]
-        v = scene.tri_vertices[tri].astype(np.float64)                 # (H,3,3)
-        bu = hits.u[hit].astype(np.float64)[:, None]
-        bv = hits.v[hit].astype(np.float64)[:, None]
-        p = v[:, 0] + bu * (v[:, 1] - v[:, 0]) + bv * (v[:, 2] - v[:, 0])
-        ng = geo_normals[tri].astype(np.float64)
-        wi = direction[hit]
-        ng[(ng * wi).sum(1) > 0] *= -1                                 # face the incoming side
-        rho = _albedo(scene, tri, hits.u[hit], hits.v[hit], p, wi, ng)
-        reflected = rho * arriving                                     # flux leaving: rho Phi
+        tri, source, p, ng, rho = met.tri, met.source, met.position, met.geo_normal, met.rho
+        reflected = rho * met.power                                    # flux leaving: rho alpha Phi
         info["flux_reflected"] = reflected.sum(0)
         keep = np.flatnonzero(reflected.max(1) > 0)                    # black surfaces absorb
         vpl = keep

@@ -275,6 +275,26 @@ def test_black_surfaces_give_no_vpl_power():
     assert vpls.stats["per_bounce"][0]["hits"] > 0
 
 
+def test_a_partly_covering_sheet_scatters_alpha_and_passes_the_rest():
+    """Blender's alpha: a sheet of coverage a over the plane scatters
+    rho_s a of the flux reaching it and lets (1 - a) through, straight on,
+    to the plane below (as Cycles' transparent bounces). Before, the
+    (1 - a) part was absorbed: the plane received no VPLs."""
+    a, rho_s, intensity = 0.25, np.array([0.4, 0.3, 0.2]), np.array([1.0, 2.0, 3.0])
+    sheet = plane_tris() + np.array([0, 0, H / 2])
+    tris = np.concatenate([plane_tris(), sheet])
+    scene = make_scene(tris, [0, 0, 1, 1], np.stack([RHO, rho_s]), **omni([0, 0, H], intensity))
+    scene.mat_alpha = np.array([1.0, a], np.float32)
+    vpls = run(scene, 60000, seed=3)
+    on_sheet = vpls.position[:, 2] > H / 4
+    # the sheet (height H / 2 under the light) covers the plane's cone
+    np.testing.assert_allclose(vpls.power[on_sheet].sum(0) / (rho_s * a * intensity * square_solid_angle(HALF, H / 2)),
+                               1.0, atol=0.015)
+    np.testing.assert_allclose(vpls.power[~on_sheet].sum(0) / (RHO * (1 - a) * intensity
+                                                               * square_solid_angle(HALF, H)), 1.0, atol=0.015)
+    assert np.all(vpls.bounce == 1)       # a transparent bounce is no diffuse one
+
+
 def test_no_vpls_for_zero_target_or_escaping_light():
     scene = make_scene(plane_tris(), [0, 0], RHO, **omni([0, 0, H]))
     assert len(run(scene, 0)) == 0
