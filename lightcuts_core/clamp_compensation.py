@@ -29,6 +29,9 @@ clamp. The clamp at y removes its share of L_o(y) again; a second level
 from each y, a point z at d(y, z) < d_min of weight
 w_z = w_y rho_d(y) (1 - d^2 / d_min^2) / K_2 (y's weighted rho_d as x's).
 The clamp at z is not compensated (the product of three fractions).
+A surface of coverage alpha < 1 on a ray's way takes alpha of its weight
+and the ray goes on with the rest (Blender's alpha, as Cycles' paths pass
+it; _level), as the particles (instant_radiosity) and the shadow rays do.
 The bounce limit k (Indirect Light bounces): a path x -> y -> VPL of depth
 b has b + 1 diffuse bounces (z: b + 2), so y may see only the VPLs of depth
 <= k - 1 and z those of depth <= k - 2 (its direct light: 2 bounces, no
@@ -53,6 +56,7 @@ import numpy as np
 
 from .instant_radiosity import _cosine_directions
 from .lightsets import COMPENSATION_LEVELS, compensation_objects
+from .shadow import TRANSPARENT_SHADOW_LAYERS
 from .shading import ShadingPoints
 from .specular import CameraPaths, _concat_points, _mix, _uniform
 
@@ -93,26 +97,57 @@ def _level(points, point_ids, k, scene, tracer, tri_normal_geo, surface_points, 
     """One level of compensation from ``points`` (their rho_d already
     weighted): k cosine rays each; (the secondary points at the hits closer
     than d_min with rho_d(y) x w folded in, (Y,) index of each one's source
-    point, rays traced), or (None, None, rays) when none."""
+    point, rays traced), or (None, None, rays) when none.
+
+    A hit of coverage alpha < 1 (Blender's alpha: the BSDF weighted alpha,
+    a transparent BSDF 1 - alpha, as Cycles' paths pass it) takes alpha of
+    the ray's weight; the ray goes on straight with the rest, to the next
+    surface still closer than d_min (its falloff at the distance from x),
+    through up to TRANSPARENT_SHADOW_LAYERS surfaces as the shadow rays."""
     parent, origin, direction = compensation_rays(points, point_ids, k, offset)
     if parent.size == 0:
         return None, None, 0
-    hits = tracer.intersect(origin, direction)
-    near = (hits.tri >= 0) & np.isfinite(hits.t) & (hits.t < d_min)
-    hits.tri[~near] = -1
-    hit, y, surf = surface_points(scene, tri_normal_geo, origin, direction, hits)
-    if hit.size == 0:
-        return None, None, int(parent.size)
-    d = hits.t[hit].astype(np.float64) + offset                       # |y - x| (the ray starts offset off x)
-    falloff = np.maximum(0.0, 1.0 - d * d / float(d_min) ** 2)        # (1 - d^2 / d_min^2)+
-    par = parent[hit]
-    # w = rho_d(x) (1 - d^2/d_min^2) / K, times y's coverage alpha
-    w = points.diffuse[par].astype(np.float64) * (falloff * surf.alpha.astype(np.float64) / k)[:, None]
-    keep = np.flatnonzero((w.max(1) > 0) & (y.diffuse.max(1) > 0))
-    if keep.size == 0:
-        return None, None, int(parent.size)
-    y = y.take(keep)
-    w = w[keep]
+    traced = int(parent.size)
+    through = np.ones(parent.size)            # the rays' weight left by the surfaces passed
+    travelled = np.full(parent.size, float(offset))   # |origin - x| along the ray (it starts offset off x)
+    found, weights, sources = [], [], []
+    for layer in range(TRANSPARENT_SHADOW_LAYERS + 1):
+        hits = tracer.intersect(origin, direction)
+        near = (hits.tri >= 0) & np.isfinite(hits.t) & (travelled - offset + hits.t < d_min)
+        hits.tri[~near] = -1
+        hit, y, surf = surface_points(scene, tri_normal_geo, origin, direction, hits)
+        if hit.size == 0:
+            break
+        d = travelled[hit] + hits.t[hit].astype(np.float64)              # |y - x|
+        falloff = np.maximum(0.0, 1.0 - d * d / float(d_min) ** 2)        # (1 - d^2 / d_min^2)+
+        alpha = surf.alpha.astype(np.float64)
+        par = parent[hit]
+        # w = rho_d(x) (1 - d^2/d_min^2) / K, times y's coverage alpha and
+        # what the surfaces before y let through
+        w = points.diffuse[par].astype(np.float64) * (falloff * alpha * through[hit] / k)[:, None]
+        keep = np.flatnonzero((w.max(1) > 0) & (y.diffuse.max(1) > 0))
+        if keep.size:
+            found.append(y.take(keep))
+            weights.append(w[keep])
+            sources.append(par[keep])
+        on = np.flatnonzero(alpha < 1) if layer < TRANSPARENT_SHADOW_LAYERS else np.zeros(0, np.int64)
+        if on.size == 0:
+            break
+        # (1 - alpha) of the weight straight on, from just past y
+        rows = hit[on]
+        origin = np.ascontiguousarray(y.position[on].astype(np.float64) + offset * direction[rows], np.float32)
+        direction = np.ascontiguousarray(direction[rows])
+        parent, through = parent[rows], through[rows] * (1.0 - alpha[on])
+        travelled = d[on] + offset
+        traced += int(rows.size)
+    if not found:
+        return None, None, traced
+    y = _concat_points(found) if len(found) > 1 else found[0]
+    w = np.concatenate(weights)
+    par = np.concatenate(sources)
+    if len(found) > 1:                        # (sorted by source point, as one layer's hits are)
+        order = np.argsort(par, kind="stable")
+        y, w, par = y.take(order), w[order], par[order]
     # diffuse lobe only: rho_s = 0, no GGX lobe. Its object: the level's
     # receiver column (lightsets._with_vpl_levels: a level-l point sees the
     # copies of the VPLs of depth <= k - l, the bounce limit)
@@ -121,7 +156,7 @@ def _level(points, point_ids, k, scene, tracer, tri_normal_geo, surface_points, 
         obj = compensation_objects(scene, y.object, level, len(y))
     y = ShadingPoints(y.position, y.normal, y.geo_normal, y.wo, y.diffuse * w.astype(np.float32),
                       np.zeros_like(y.specular), y.exponent, smooth_normal=y.smooth_normal, object=obj)
-    return y, par[keep], int(parent.size)
+    return y, par, traced
 
 
 def compensate(paths: CameraPaths, scene, tracer, tri_normal_geo, surface_points, d_min: float,

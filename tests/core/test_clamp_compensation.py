@@ -239,3 +239,57 @@ def test_each_level_is_lit_by_the_vpls_within_the_bounce_limit(cornell, bounces)
             every = reference_shade(pts, with_vpls(cornell, vpls, clamp), renderer.tracer,
                                     renderer.offset_scale).radiance
             assert (every @ LUMINANCE).sum() > 1.005 * (want @ LUMINANCE).sum(), lv
+
+
+def _sheet_scene(alpha, with_sheet=True, h=0.5, half=20.0):
+    """A floor (z = 0, rho 0.5) and, at z = h, a black sheet of coverage alpha."""
+    from lightcuts_core.scene import Scene, face_normals
+    quad = lambda z: [[[-half, -half, z], [half, -half, z], [half, half, z]],
+                      [[-half, -half, z], [half, half, z], [-half, half, z]]]
+    tris = np.asarray(quad(0.0) + (quad(h) if with_sheet else []), np.float32)
+    fn = face_normals(tris)
+    mat = np.asarray([0, 0] + ([1, 1] if with_sheet else []), np.int32)
+    diffuse = np.asarray([[0.5, 0.5, 0.5], [0.0, 0.0, 0.0]], np.float32)
+    scene = Scene(tri_vertices=tris, tri_normals=np.repeat(fn[:, None], 3, axis=1), tri_material=mat,
+                  mat_diffuse=diffuse, mat_specular=np.zeros((2, 3), np.float32),
+                  mat_exponent=np.zeros(2, np.float32), camera_to_world=np.eye(4),
+                  omni_position=np.float32([[0, 0, 5]]), omni_intensity=np.float32([[1, 1, 1]]),
+                  omni_spot_axis=np.float32([[0, 0, -1]]), omni_spot_cos_half=np.float32([-2.0]),
+                  omni_spot_blend=np.float32([0.0])).validate()
+    scene.mat_alpha = np.asarray([1.0, alpha], np.float32)
+    return scene, fn
+
+
+def test_a_partly_covering_surface_passes_the_rest_of_a_compensation_ray():
+    """A ray of the compensation meeting a surface of coverage alpha goes on
+    straight with 1 - alpha of its weight (as Cycles' paths through alpha):
+    under a black sheet of alpha 0.3 the floor's points are those without
+    the sheet, at the same distance's falloff, weighted 0.7 x theirs.
+    Before, the ray stopped at the sheet (no floor points)."""
+    from lightcuts_core import clamp_compensation
+    from lightcuts_core.raytrace import Tracer
+    from lightcuts_core.shading import ShadingPoints
+    n = 64
+    rng = np.random.default_rng(5)
+    pos = np.column_stack([rng.uniform(-2, 2, n), rng.uniform(-2, 2, n), np.full(n, 1.0)]).astype(np.float32)
+    down = np.tile(np.float32([0, 0, -1]), (n, 1))
+    points = ShadingPoints(position=pos, normal=down, geo_normal=down, wo=down.copy(),
+                           diffuse=np.full((n, 3), 0.8, np.float32), specular=np.zeros((n, 3), np.float32),
+                           exponent=np.zeros(n, np.float32))
+    ids = np.arange(n, dtype=np.uint64)
+    found = {}
+    for label, alpha, sheet in (("sheet", 0.3, True), ("bare", 1.0, False)):
+        scene, fn = _sheet_scene(alpha, sheet)
+        tracer = Tracer(scene.tri_vertices, threads=1)
+        try:
+            found[label] = clamp_compensation._level(points, ids, 8, scene, tracer, fn, surface_points,
+                                                     d_min=3.0, offset=1e-4)
+        finally:
+            tracer.close()
+    (y, par, rays), (y0, par0, rays0) = found["sheet"], found["bare"]
+    assert y0 is not None and len(y0) > 0.5 * 8 * n
+    assert y is not None and len(y) == len(y0)
+    np.testing.assert_array_equal(par, par0)
+    np.testing.assert_allclose(y.position, y0.position, atol=1e-4)
+    np.testing.assert_allclose(y.diffuse, 0.7 * y0.diffuse, rtol=1e-4, atol=1e-7)
+    assert rays > rays0            # the continued rays are traced too
