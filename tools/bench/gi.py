@@ -3,6 +3,7 @@
     .venv/bin/python -m tools.bench.gi [--scale 50] [--samples 16,64,256]
         [--ref-samples 1024] [--diffuse] [--visibility-grid] [--cache DIR] [--blend FILE] [--save DIR]
         [--vpl-clamp M] [--compensation K] [--seeds 0,1] [--caustics on|off] [--transparent file|N]
+        [--interleave R]
 
 On blend_scenes/conference.blend (24 area lights, Lightcuts light budget
 4,000; 640 x 480 at --scale 100), all in one run:
@@ -36,6 +37,13 @@ On blend_scenes/conference.blend (24 area lights, Lightcuts light budget
    than 1% of the mean (the tests' measure, less dominated by a few pixels).
    How concentrated each image's error is: the share of the squared error
    held by its worst 1% and 0.1% of the pixels.
+
+With --interleave R the CPU ratios are measured again from R more rounds,
+each one Lightcuts GI render (the first seed) followed by one Cycles render
+at each sweep point the equal-error figures extrapolate from; the smallest
+CPU seconds of each side (over the rounds and the first timings) give the
+"interleaved" ratios, steadier on a shared machine than one timing each
+taken minutes apart (tools/bench/timers.py: best of, interleaved).
 
 With --seeds s0,s1,... Lightcuts' GI image is rendered once per seed (the
 engine's seed: the VPLs, the compensation's and the glossy rays' random
@@ -271,6 +279,9 @@ def main(argv=None):
                         help="Cycles' Transparent bounces: 'file' (default: the .blend's, as the engine reads it) "
                              "or a number; at 0 Cycles' lights absorb the diffuse bounces that reach them")
     parser.add_argument("--save", default=None, help="directory to keep every image in (EXR)")
+    parser.add_argument("--interleave", type=int, default=0,
+                        help="rounds of Lightcuts GI (first seed) and Cycles at the sweep points the ratios use, "
+                             "alternated; the ratios again from the smallest CPU seconds of each (0: off)")
     parser.add_argument("--seeds", default=None,
                         help="Lightcuts GI at each of these seeds (e.g. 0,1): its error split into noise and "
                              "systematic (default: one render at the scene's seed)")
@@ -357,9 +368,43 @@ def main(argv=None):
                   f"{t_eq:.1f} s / {cpu_eq:.1f} CPU s against Lightcuts' {gi['time_blender_total']:.1f} s / "
                   f"{gi['time_cpu']:.1f} CPU s: Cycles takes x{t_eq / gi['time_blender_total']:.2f} "
                   f"(CPU x{cpu_eq / gi['time_cpu']:.2f}).")
+    if rows and args.interleave > 0:
+        interleaved_ratios(args, rows, gi_runs[0][0], gi["time_cpu"],
+                           {"relative RMSE, corrected": corrected(e_gi), "mean relative error": mean_rel_err(gi_img, ref)})
     if len(gi_runs) > 1:
         split_error(gi_runs, ref, ref_noise, corrected)
     print(f"({CREDIT}.)")
+
+
+def interleaved_ratios(args, rows, seed, lc_cpu, errors):
+    """Cycles' CPU at Lightcuts' errors over Lightcuts' CPU, from timings
+    taken alternately (module docstring, --interleave): args.interleave
+    rounds of one Lightcuts GI render at ``seed`` and one Cycles render at
+    each sweep point the equal-error extrapolation uses, the smallest CPU
+    seconds of each (the sweep's and the GI render's first timings
+    included), so that a change of the machine's load touches both sides
+    alike. errors: {label: Lightcuts' error} for cycles_at_equal_error."""
+    eqs = {label: cycles_at_equal_error(rows, e, 3 if "RMSE" in label else 4) for label, e in errors.items()}
+    points = sorted({eq[0] for eq in eqs.values() if eq is not None})
+    cpu = {n: [r[5] for r in rows if r[0] == n] for n in points}
+    lc = [lc_cpu]
+    with tempfile.TemporaryDirectory() as scratch:
+        for _ in range(args.interleave):
+            _, st = render_lightcuts(args, True, scratch, seed)
+            lc.append(st["time_cpu"])
+            for n in points:
+                cpu[n].append(render_cycles(args, n, 3, scratch)[2])
+    print(f"Interleaved ({args.interleave} more rounds; smallest CPU s): Lightcuts GI {min(lc):.1f} "
+          f"(all: {', '.join(f'{c:.1f}' for c in lc)})"
+          + "".join(f", Cycles {n} spp {min(cpu[n]):.1f} (all: {', '.join(f'{c:.1f}' for c in cpu[n])})"
+                    for n in points) + ".")
+    for label, eq in eqs.items():
+        if eq is None:
+            continue
+        n, n_eq = eq[0], eq[1]
+        print(f"Cycles at equal error ({label} {100 * errors[label]:.2f}%), interleaved: {n_eq:.0f} spp x "
+              f"{min(cpu[n]) / n:.3f} CPU s per sample = {min(cpu[n]) * n_eq / n:.1f} CPU s against Lightcuts' "
+              f"{min(lc):.1f}: CPU x{min(cpu[n]) * n_eq / n / min(lc):.2f}.")
 
 
 def split_error(gi_runs, ref, ref_noise, corrected):
