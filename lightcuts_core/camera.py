@@ -56,24 +56,39 @@ import math
 import numpy as np
 
 
-def sample_offsets(spp: int, seed: int = 0, pixel_count: int = 1) -> np.ndarray:
+def _uniform_rows(seed, shape: tuple, rows: tuple, skip: int = 0) -> np.ndarray:
+    """Rows [q0, q1) of the uniform doubles np.random.default_rng(seed)
+    .random(shape) would give after ``skip`` draws, without drawing the
+    others: PCG64 draws one 64-bit word per double, so the row q0 starts at
+    draw skip + q0 * prod(shape[1:]) (PCG64.advance jumps there). The same
+    bits as the whole array's rows (tests/core/test_tile_order.py)."""
+    q0, q1 = rows
+    per_row = math.prod(shape[1:])
+    bits = np.random.PCG64(seed)
+    bits.advance(skip + q0 * per_row)
+    return np.random.Generator(bits).random((q1 - q0,) + tuple(shape[1:]))
+
+
+def sample_offsets(spp: int, seed: int = 0, pixel_count: int = 1, rows: tuple | None = None) -> np.ndarray:
     """Sub-pixel sample positions in [0,1)^2, (pixel_count, spp, 2) float64.
 
     spp == 1 samples the pixel centre (the mode used for exact comparisons).
     Otherwise a cols x rows grid of strata (cols = ceil(sqrt(spp))) with one
-    jittered sample in each of the first spp strata.
+    jittered sample in each of the first spp strata. rows (q0, q1): only
+    those pixels' (q1 - q0, spp, 2), the same values as the whole array's
+    rows (a camera batch's, render.py: no array of the whole frame).
     """
     if spp < 1:
         raise ValueError(f"spp must be >= 1, got {spp}")
+    rows = (0, pixel_count) if rows is None else rows
     if spp == 1:
-        return np.full((pixel_count, 1, 2), 0.5)
+        return np.full((rows[1] - rows[0], 1, 2), 0.5)
     cols = math.ceil(math.sqrt(spp))
-    rows = math.ceil(spp / cols)
+    n_rows = math.ceil(spp / cols)
     k = np.arange(spp)
     stratum = np.stack([k % cols, k // cols], axis=-1).astype(np.float64)
-    rng = np.random.default_rng(seed)
-    jitter = rng.random((pixel_count, spp, 2))
-    return (stratum[None] + jitter) / np.array([cols, rows])
+    jitter = _uniform_rows(seed, (pixel_count, spp, 2), rows)
+    return (stratum[None] + jitter) / np.array([cols, n_rows])
 
 
 def filter_weights(offsets: np.ndarray, kind: str = "box", width: float = 1.0) -> np.ndarray:
@@ -334,24 +349,27 @@ def samples_per_pixel(scene, spp: int, lens_samples: int, motion_step=()) -> int
     return pixel * lens_sample_count(scene, lens_samples)
 
 
-def _motion_offsets(spp: int, seed: int, pixel_count: int, motion_step) -> np.ndarray:
+def _motion_offsets(spp: int, seed: int, pixel_count: int, motion_step, rows: tuple | None = None) -> np.ndarray:
     """The sub-pixel offsets (Q, m, 2) of shutter time k of K (motion_step):
     the pattern of M = m K stratified samples (sample_offsets, m =
     motion_pixel_samples), dealt to the K times by a per-pixel random
     permutation (the same for every k, so the times share the pattern out
-    and no time follows a stratum); time k takes entries k, k + K, ..."""
+    and no time follows a stratum); time k takes entries k, k + K, ...
+    rows (q0, q1): those pixels' only (sample_offsets)."""
     k, n_steps = (int(v) for v in motion_step)
     per = motion_pixel_samples(spp, n_steps)
+    rows = (0, pixel_count) if rows is None else rows
     if spp <= 1:
-        return sample_offsets(1, seed, pixel_count)
+        return sample_offsets(1, seed, pixel_count, rows)
     total = per * n_steps
-    pattern = sample_offsets(total, seed, pixel_count)
-    rng = np.random.default_rng(np.random.SeedSequence([int(seed) & 0xFFFFFFFF, 0x7143]))
-    deal = np.argsort(rng.random((pixel_count, total)), axis=1)[:, k::n_steps]
+    pattern = sample_offsets(total, seed, pixel_count, rows)
+    deal_key = np.random.SeedSequence([int(seed) & 0xFFFFFFFF, 0x7143])
+    deal = np.argsort(_uniform_rows(deal_key, (pixel_count, total), rows), axis=1)[:, k::n_steps]
     return np.take_along_axis(pattern, deal[..., None], axis=1)
 
 
-def camera_samples(scene, spp: int, lens_samples: int, seed: int, pixel_count: int, motion_step=()):
+def camera_samples(scene, spp: int, lens_samples: int, seed: int, pixel_count: int, motion_step=(),
+                   rows: tuple | None = None):
     """Sub-pixel offsets (Q, S, 2) and lens positions (Q, S, 2) in [0,1)^2
     (None without depth of field) of the S = spp x L samples of each of Q
     pixels, L = lens_sample_count(scene, lens_samples): each pixel sample
@@ -360,24 +378,30 @@ def camera_samples(scene, spp: int, lens_samples: int, seed: int, pixel_count: i
     shuffled per pixel so they do not follow the pixel strata).
     motion_step (k, K): the render is shutter time k of K (motion.py): its
     pixel samples are its share of the spread pattern (_motion_offsets)
-    and its lens positions are drawn apart from the other times'."""
+    and its lens positions are drawn apart from the other times'.
+    rows (q0, q1): the pixels q0..q1-1 of the Q only, (q1 - q0, S, 2) each,
+    the same values as the whole arrays' rows (render.py draws them per
+    camera batch)."""
+    rows = (0, pixel_count) if rows is None else (int(rows[0]), int(rows[1]))
     if motion_step:
-        offsets = _motion_offsets(spp, seed, pixel_count, motion_step)
+        offsets = _motion_offsets(spp, seed, pixel_count, motion_step, rows)
     else:
-        offsets = sample_offsets(spp, seed, pixel_count)
+        offsets = sample_offsets(spp, seed, pixel_count, rows)
     n_lens = lens_sample_count(scene, lens_samples)
     if n_lens == 1 and getattr(scene, "camera_aperture_radius", 0.0) <= 0:
         return offsets, None
     offsets = np.repeat(offsets, n_lens, axis=1)
     s = offsets.shape[1]
     cols = math.ceil(math.sqrt(s))
-    rows = math.ceil(s / cols)
-    key = [int(seed) & 0xFFFFFFFF, 0x1E25] + ([int(motion_step[0]), int(motion_step[1])] if motion_step else [])
-    rng = np.random.default_rng(np.random.SeedSequence(key))
+    n_rows = math.ceil(s / cols)
+    key = np.random.SeedSequence([int(seed) & 0xFFFFFFFF, 0x1E25]
+                                 + ([int(motion_step[0]), int(motion_step[1])] if motion_step else []))
     # a random choice of s of the cols x rows strata per pixel, jittered
-    stratum = np.argsort(rng.random((pixel_count, cols * rows)), axis=1)[:, :s]
+    # (the strata's draws, pixel_count x cols x rows, then the jitter's)
+    stratum = np.argsort(_uniform_rows(key, (pixel_count, cols * n_rows), rows), axis=1)[:, :s]
     cell = np.stack([stratum % cols, stratum // cols], axis=-1).astype(np.float64)
-    lens = (cell + rng.random((pixel_count, s, 2))) / np.array([cols, rows])
+    jitter = _uniform_rows(key, (pixel_count, s, 2), rows, skip=pixel_count * cols * n_rows)
+    lens = (cell + jitter) / np.array([cols, n_rows])
     return offsets, lens
 
 

@@ -22,7 +22,13 @@ clear message) when that is more than what is left:
   shading points and per-sample arrays to a temporary folder,
   point_spool.py, 359 B in the same run before: the images, the pixels'
   and points' indices and a tile's reads. A spool that cannot be written
-  holds them in memory, ~360 B per sample, not counted here);
+  holds them in memory, ~360 B per sample, not counted here; 74 B at 1
+  sample and 24 B at 4, 127 B and 59 B in the same pair of runs before,
+  since a batch's pixels, sub-pixel samples and filter weights are made
+  for it and the points' sample indices are int32: what grows with the
+  samples is now ~5 B per sample, the images 44 B per pixel. SAMPLE_BYTES
+  stays a margin over that: a finer rule would count pixels and samples
+  apart);
 - the glossy bounce's secondary shading points (specular.py: every rough
   glossy point spawns RenderSettings.glossy_samples GGX rays whose hits
   the frame keeps until its tiles are shaded): ``SECONDARY_POINT_BYTES``

@@ -31,6 +31,7 @@ from . import memory as _memory
 from . import scene_block as _scene_block
 from . import workers as _workers
 from .scene_block import SceneBlocks
+from .tile_order import TileOrder
 
 # Shading points at which the energy removed by the VPL clamp is measured
 # (every near pair, the far pairs of one VPL in ceil(N / FAR_VPLS), each
@@ -138,14 +139,17 @@ class _Frame:
     add_tile resolves that tile's pixels: the frame keeps the images and
     running totals for the statistics, no per-sample work array of the
     whole image (the camera paths' own per-sample arrays, paths.emission,
-    background and alpha, are read per tile)."""
+    background and alpha, and the filter weights are read per tile, from
+    the spool when the frame is spooled). order: the pixels' TileOrder
+    (tile_order.py: computed per tile, no (Q,) arrays); weights (Q*spp,)
+    the samples' filter weights, an array or point_spool.SpooledSamples."""
 
-    def __init__(self, scene, n_groups, paths, xs, ys, tile_id, spp, weights, warnings):
+    def __init__(self, scene, n_groups, paths, order, spp, weights, warnings):
         w, h = scene.width, scene.height
         point_sample = paths.sample
         self.scene, self.n_groups, self.paths, self.spp, self.weights = scene, n_groups, paths, spp, weights
-        self.xs, self.ys, self.point_sample = xs, ys, point_sample
-        n_samples = xs.size * spp
+        self.order, self.point_sample = order, point_sample
+        n_samples = order.size * spp
         # Samples whose paths reach a shading point (point_sample is sorted).
         self.hit_samples = int(np.count_nonzero(point_sample[1:] != point_sample[:-1]) + 1) \
             if point_sample.size else 0
@@ -171,11 +175,11 @@ class _Frame:
         if paths.catcher is not None:
             from .shadow_catcher import CatcherImages
             result.shadow_catcher = CatcherImages.empty(h, w)
-        # Tiles: runs of equal tile id; the shading points of a tile are
+        # Tiles: runs of the tile order; the shading points of a tile are
         # those of its samples (point_sample is sorted, samples are in tile
         # order; the sample s is of pixel s // spp).
-        self.tiles, first, count = np.unique(tile_id, return_index=True, return_counts=True)
-        sample_start, sample_end = first * spp, (first + count) * spp
+        self.tiles = order.tile_ids
+        sample_start, sample_end = order.tile_start[:-1] * spp, order.tile_start[1:] * spp
         hit_start = np.searchsorted(point_sample, sample_start)
         hit_end = np.searchsorted(point_sample, sample_end)
 
@@ -189,15 +193,16 @@ class _Frame:
         n = self.n_samples
         sums = np.stack([np.bincount(self.point_sample[index], weights=free[:, c], minlength=n)
                          for c in range(3)], axis=1).reshape(-1, self.spp, 3)
-        wgt = self.weights.reshape(-1, self.spp)
+        wgt = np.asarray(self.weights[0:n]).reshape(-1, self.spp)
         pixel = (sums * wgt[..., None]).sum(1) / wgt.sum(1)[:, None]
-        self.result.shadow_catcher.free[self.ys, self.xs] = pixel
+        xs, ys = self.order.xy(slice(0, self.order.size))
+        self.result.shadow_catcher.free[ys, xs] = pixel
 
     def figures(self) -> dict:
         """The RenderStats fields of the samples: pixels, samples, cut_mean
         (over samples that hit), cut_max, shadow_rays (total and per pixel),
         block_size_mean, shading_points, secondary_points, specular_rays."""
-        paths, n_pixels, n_samples, hits = self.paths, self.xs.size, self.n_samples, self.hit_samples
+        paths, n_pixels, n_samples, hits = self.paths, self.order.size, self.n_samples, self.hit_samples
         return dict(
             pixels=int(n_pixels), samples=int(n_samples),
             cut_mean=float(self.cut_sum / hits) if hits else 0.0,
@@ -216,7 +221,7 @@ class _Frame:
         (filter-weighted means of their samples); its phase times added to
         times and its figures to the running totals. Returns the tile's
         pixel bounds."""
-        scene, paths, spp, weights, xs, ys = self.scene, self.paths, self.spp, self.weights, self.xs, self.ys
+        scene, paths, spp, weights = self.scene, self.paths, self.spp, self.weights
         n_groups, point_sample, result = self.n_groups, self.point_sample, self.result
         radiance, emission, indirect, alpha = result.radiance, result.emission, result.indirect, result.alpha
         cut_size, shadow_rays, error_bound, block_size = (result.cut_size, result.shadow_rays, result.error_bound,
@@ -285,7 +290,7 @@ class _Frame:
             v = v.reshape(-1, spp, *v.shape[1:])
             ww = wgt.reshape(wgt.shape + (1,) * (v.ndim - 2))
             return (v * ww).sum(1) / norm.reshape(norm.shape + (1,) * (v.ndim - 2))
-        yy, xx = ys[pix], xs[pix]
+        xx, yy = self.order.xy(pix)
         radiance[yy, xx] = resolve(t_radiance)
         emission[yy, xx] = resolve(paths.emission[s0:s1])
         if indirect is not None:
@@ -315,22 +320,21 @@ class _PointPixels:
     (K,2) int64 for the points ``index`` (K,) (of ``rows`` when given: the
     pre-pass's points are the frame's points rows); (-1, -1) for points
     reached through specular paths (they get cuts of their own,
-    workers.shade_tile). xs, ys (Q,) the pixels in tile order; the sample s
-    is of pixel s // spp."""
+    workers.shade_tile). order: the pixels in tile order (a
+    tile_order.TileOrder); the sample s is of pixel s // spp."""
 
-    def __init__(self, xs, ys, spp, point_sample, primary, rows=None):
-        self.xs, self.ys, self.spp, self.point_sample, self.primary, self.rows = xs, ys, spp, point_sample, \
-            primary, rows
+    def __init__(self, order, spp, point_sample, primary, rows=None):
+        self.order, self.spp, self.point_sample, self.primary, self.rows = order, spp, point_sample, primary, rows
 
     def __getitem__(self, index) -> np.ndarray:
         index = np.asarray(index) if self.rows is None else self.rows[index]
         pixel = self.point_sample[index] // self.spp
-        xy = np.stack([self.xs[pixel], self.ys[pixel]], axis=1)
+        xy = np.stack(self.order.xy(pixel), axis=1)
         xy[~self.primary[index]] = -1
         return xy
 
     def of_rows(self, rows) -> "_PointPixels":
-        return _PointPixels(self.xs, self.ys, self.spp, self.point_sample, self.primary, rows)
+        return _PointPixels(self.order, self.spp, self.point_sample, self.primary, rows)
 
 
 @dataclasses.dataclass
@@ -356,18 +360,10 @@ class _PointRows:
 def _tile_batches(tile_id: np.ndarray, max_pixels: int) -> list:
     """[(q0, q1)] runs of whole tiles over pixels in tile order (tile_id
     (Q,) sorted), each at most max_pixels pixels unless a single tile is
-    larger."""
-    n = tile_id.size
-    if n == 0:
-        return [(0, 0)]
-    tile_start = np.flatnonzero(tile_id[1:] != tile_id[:-1]) + 1
-    bounds = [0]
-    for start, end in zip(tile_start.tolist() + [n], tile_start.tolist()[1:] + [n, n]):
-        # (a loop per tile: the next tile [start, end) would overfill the batch)
-        if start < n and end - bounds[-1] > max_pixels:
-            bounds.append(start)
-    bounds.append(n)
-    return [(a, b) for a, b in zip(bounds[:-1], bounds[1:])]
+    larger (TileOrder.batches, of the runs of equal tile id)."""
+    first = np.flatnonzero(np.r_[True, tile_id[1:] != tile_id[:-1]]) if tile_id.size else np.zeros(0, np.int64)
+    order = TileOrder(0, 0, 1, None, tile_id[first], np.concatenate([first, [tile_id.size]]).astype(np.int64))
+    return order.batches(max_pixels)
 
 
 def _add_aovs(images, scene: Scene, settings: RenderSettings, part, xs: np.ndarray, ys: np.ndarray, spp: int,
@@ -396,23 +392,30 @@ def _add_aovs(images, scene: Scene, settings: RenderSettings, part, xs: np.ndarr
 _SAMPLE_ARRAYS = ("emission", "background", "alpha", "holdout", "catcher_weight", "catcher_background")
 
 
-def _spool_part(spool, part) -> None:
-    """Write one batch's points and per-sample arrays to ``spool``
-    (point_spool.PointSpool) and drop them from ``part`` (raises OSError)."""
+def _spool_part(spool, part, weights: np.ndarray) -> None:
+    """Write one batch's points, per-sample arrays and filter weights
+    (weights (S,), as "weight") to ``spool`` (point_spool.PointSpool) and
+    drop them from ``part`` (raises OSError)."""
     spool.append(part.points)
-    spool.append_samples({n: getattr(part, n) for n in _SAMPLE_ARRAYS if getattr(part, n) is not None})
+    arrays = {n: getattr(part, n) for n in _SAMPLE_ARRAYS if getattr(part, n) is not None}
+    spool.append_samples(dict(arrays, weight=weights))
     part.points = None
     for n in _SAMPLE_ARRAYS:
         setattr(part, n, None)
 
 
-def _unspool(spool, parts: list) -> None:
+def _unspool(spool, parts: list, weights: list) -> None:
     """The batches ``parts`` written to ``spool`` (all but a last one whose
-    write failed) read back into memory; the spool deleted."""
+    write failed) read back into memory, their filter weights into
+    ``weights`` (one (S,) array per batch); the spool deleted."""
     for k, p in enumerate(parts):
         p.points = spool.rows(spool.starts[k], spool.starts[k + 1])
         for n in spool.sample_names[k]:
-            setattr(p, n, spool.samples(n, spool.sample_starts[k], spool.sample_starts[k + 1]))
+            values = spool.samples(n, spool.sample_starts[k], spool.sample_starts[k + 1])
+            if n == "weight":
+                weights[k] = values
+            else:
+                setattr(p, n, values)
     spool.close()
 
 
@@ -453,7 +456,7 @@ def _merge_paths(parts: list, starts: list, keep_camera_points: bool = True, spo
     if spool is not None:   # (the points and per-sample arrays read from the spool)
         from .point_spool import SpooledFramePoints, SpooledSamples
         fields = dict(points=SpooledFramePoints(spool))
-        per_sample = spool.sample_names[0] if spool.sample_names else ()
+        per_sample = (spool.sample_names[0] - {"weight"}) if spool.sample_names else ()
         fields.update({name: SpooledSamples(spool, name) for name in per_sample})
     else:
         fields = dict(points=merged("points", _concat_points))
@@ -464,7 +467,16 @@ def _merge_paths(parts: list, starts: list, keep_camera_points: bool = True, spo
     for name in ("emission", "background", "alpha", "primary"):
         if name not in per_sample:
             fields[name] = merged(name)
-    fields["sample"] = merged("sample", shift=True)
+    # (P,) the points' sample indices: int32 when every index fits (4 B
+    # per point, not 8; the same values)
+    top = max((int(s) + int(p.sample.max()) for p, s in zip(parts, starts) if p.sample.size), default=0)
+    index_type = np.int32 if top < np.iinfo(np.int32).max else np.int64
+    samples = []
+    for p, s in zip(parts, starts):   # (a loop per batch: each shifted and narrowed, then dropped)
+        samples.append((p.sample + s).astype(index_type, copy=False))
+        p.sample = None
+    fields["sample"] = np.concatenate(samples)
+    del samples
     if parts[0].holdout is not None and "holdout" not in per_sample:
         fields["holdout"] = merged("holdout")
     if parts[0].compensation is not None:   # (the clamp's compensation: clamp_compensation.py)
@@ -876,31 +888,28 @@ class Renderer:
 
     def _camera_paths(self, scene: Scene, settings: RenderSettings, pixels, aovs=None,
                       warnings: list | None = None) -> tuple:
-        """(xs, ys, tile_id (Q,) of the pixels in tile order, so that a tile
-        is a contiguous run; weights (Q*spp,) their samples' filter weights;
-        paths: specular.CameraPaths of every sample, its shading points
-        sorted by sample). pixels: (Q,2) or None (every pixel). aovs: an
-        aovs.AOVImages to fill with settings.aovs, batch by batch (the
-        per-sample values of a batch are its temporaries), or None.
-        More than one batch (SPOOL_POINTS): the points are spooled batch
-        by batch (point_spool.py; paths.points a SpooledFramePoints); a
-        spool that cannot be written keeps them in memory, with a note in
-        ``warnings``."""
+        """(order, weights, paths): order the pixels in tile order (a
+        tile_order.TileOrder: a tile is a contiguous run); weights (Q*spp,)
+        their samples' filter weights (an array, or read from the spool:
+        point_spool.SpooledSamples); paths: specular.CameraPaths of every
+        sample, its shading points sorted by sample. pixels: (Q,2) or None
+        (every pixel). aovs: an aovs.AOVImages to fill with settings.aovs,
+        batch by batch (the per-sample values of a batch are its
+        temporaries), or None. The sub-pixel and lens samples, the pixels'
+        coordinates and the filter weights are made per camera batch
+        (camera.camera_samples' rows: the same values as the frame's), so
+        nothing per sample is held for the whole frame but the points'
+        sample indices. More than one batch (SPOOL_POINTS): the points and
+        weights are spooled batch by batch (point_spool.py; paths.points a
+        SpooledFramePoints); a spool that cannot be written keeps them in
+        memory, with a note in ``warnings``."""
         w, h, ts = scene.width, scene.height, settings.tile_size
-        if pixels is None:
-            ys, xs = np.divmod(np.arange(w * h, dtype=np.int64), w)
-        else:
-            xs, ys = pixels[:, 0].astype(np.int64), pixels[:, 1].astype(np.int64)
         # Pixels in tile order so that a tile is a contiguous run.
-        tile_id = (ys // ts) * ((w + ts - 1) // ts) + xs // ts
-        order = np.argsort(tile_id, kind="stable")
-        xs, ys, tile_id = xs[order], ys[order], tile_id[order]
-        offsets, lens_uv = camera_samples(scene, settings.spp, settings.lens_samples, settings.seed,
-                                          xs.size, settings.motion_step)  # (Q, spp, 2)
-        weights = filter_weights(offsets, settings.filter, settings.filter_width).reshape(-1)
-        spp = offsets.shape[1]
-        parts, starts = [], []
-        batches = _tile_batches(tile_id, max(CAMERA_BATCH_SAMPLES // max(spp, 1), 1))
+        order = TileOrder.of_frame(w, h, ts, pixels)
+        n_pixels = order.size
+        spp = samples_per_pixel(scene, settings.spp, settings.lens_samples, settings.motion_step)
+        parts, starts, batch_weights = [], [], []
+        batches = order.batches(max(CAMERA_BATCH_SAMPLES // max(spp, 1), 1))
         limits = settings.path_limits()
         secondary = held = 0   # (the secondary points of the batches so far, and their kept bytes)
         spool = None
@@ -912,17 +921,22 @@ class Renderer:
                 if warnings is not None:
                     warnings.append(f"The frame's shading points are held in memory: no temporary folder ({exc})")
         for b, (q0, q1) in enumerate(batches):
-            px = (xs[q0:q1, None] + offsets[q0:q1, :, 0]).reshape(-1)
-            py = (ys[q0:q1, None] + offsets[q0:q1, :, 1]).reshape(-1)
+            xs, ys = order.xy(slice(q0, q1))
+            # (B, spp, 2) the batch's sub-pixel offsets and lens positions
+            offsets, lens_uv = camera_samples(scene, settings.spp, settings.lens_samples, settings.seed,
+                                              n_pixels, settings.motion_step, rows=(q0, q1))
+            weights = filter_weights(offsets, settings.filter, settings.filter_width).reshape(-1)
+            px = (xs[:, None] + offsets[:, :, 0]).reshape(-1)
+            py = (ys[:, None] + offsets[:, :, 1]).reshape(-1)
             origin, direction = generate_rays(scene, px, py)
             if lens_uv is not None:  # depth of field: rays through the aperture
-                origin, direction = thin_lens_rays(scene, origin, direction, lens_uv[q0:q1].reshape(-1, 2))
+                origin, direction = thin_lens_rays(scene, origin, direction, lens_uv.reshape(-1, 2))
             # Camera rays and their specular continuations (specular.py):
             # the shading points of every sample, sorted by sample.
             # (a panoramic camera's pixels outside its image: no ray, camera.py)
             valid = direction.any(axis=1) if scene.camera_type == "PANO" else None
             # (the glossy rays' random numbers per pixel and sample: a region's are the frame's)
-            key = ((ys[q0:q1] * w + xs[q0:q1])[:, None] * spp + np.arange(spp)).reshape(-1)
+            key = ((ys * w + xs)[:, None] * spp + np.arange(spp)).reshape(-1)
             part = trace_camera_paths(scene, self.tracer, self.tri_normal_geo, origin, direction,
                                       surface_points, limits, self.offset_scale, valid, key)
             if settings.vpl_compensation and scene.n_vpl and scene.vpl_clamp > 0:
@@ -931,32 +945,40 @@ class Renderer:
                                   float(scene.vpl_clamp), settings.vpl_compensation, self.offset_scale, key,
                                   settings.seed)
             if aovs is not None:   # (the unweighted camera hits serve the data passes only)
-                _add_aovs(aovs, scene, settings, part, xs[q0:q1], ys[q0:q1], spp, weights[q0 * spp:q1 * spp])
+                _add_aovs(aovs, scene, settings, part, xs, ys, spp, weights)
             # (the camera hits' own records serve the data passes only)
             part.camera_points = part.camera_hit = part.camera_tri = None
             if int(limits.glossy_samples) > 0:
                 secondary += int(np.count_nonzero(~part.primary))
                 held += _points_bytes(part.points)
+            batch_weights.append(weights)
             if spool is not None:
                 try:
-                    _spool_part(spool, part)
+                    _spool_part(spool, part, weights)
+                    batch_weights[b] = None
                 except OSError as exc:   # (the batches spooled so far read back: the frame in memory)
-                    _unspool(spool, parts)
+                    _unspool(spool, parts, batch_weights)
                     spool = None
                     if warnings is not None:
                         warnings.append(f"The frame's shading points are held in memory: the temporary "
                                         f"folder could not be written ({exc})")
             parts.append(part)
             starts.append(q0 * spp)
-            del origin, direction, px, py
+            del origin, direction, px, py, offsets, lens_uv, weights, xs, ys
             if int(limits.glossy_samples) > 0 and b + 1 < len(batches):
                 # the frame keeps every secondary point: refuse before the
                 # points still to come would exhaust memory (memory.py);
                 # spooled, the points so far are on disk, never merged
-                _memory.check_secondary_points(secondary, q1 * spp, xs.size * spp, held if spool is None else 0,
+                _memory.check_secondary_points(secondary, q1 * spp, n_pixels * spp, held if spool is None else 0,
                                                int(limits.glossy_samples), w, h)
         paths = _merge_paths(parts, starts, keep_camera_points=False, spool=spool)
-        return xs, ys, tile_id, weights, paths
+        if spool is not None:   # (the weights read per tile, as the paths' per-sample arrays)
+            from .point_spool import SpooledSamples
+            weights = SpooledSamples(spool, "weight")
+        else:
+            weights = np.concatenate(batch_weights) if len(batch_weights) > 1 else batch_weights[0]
+        del batch_weights
+        return order, weights, paths
 
     def render(self, settings: RenderSettings | None = None,
                progress: Callable[[float, Tile], None] | None = None,
@@ -1002,7 +1024,7 @@ class Renderer:
             aov_images = AOVImages()
         notes = list(notes)
         with timer("camera_rays"):
-            xs, ys, tile_id, weights, paths = self._camera_paths(scene, settings, pixels, aov_images, notes)
+            order, weights, paths = self._camera_paths(scene, settings, pixels, aov_images, notes)
             points, point_sample = paths.points, paths.sample
         # The camera hits (None: every point is one); the pre-passes read
         # the frame's points through them without a copy of the points.
@@ -1012,14 +1034,14 @@ class Renderer:
                 # (the camera's own points: not the compensation's weighted ones)
                 setup.clamped_energy = self._clamped_energy(setup, points, prim)
 
-        frame = _Frame(scene, forest.n_light_groups, paths, xs, ys, tile_id, spp, weights, notes)
+        frame = _Frame(scene, forest.n_light_groups, paths, order, spp, weights, notes)
         result = frame.result
         result.warnings.extend(self.scene_warnings)
         if grid_warning:
             result.warnings.append(grid_warning)
         result.aovs = aov_images
         # Pixel of each shading point, per tile (_PointPixels: no (P,2) array).
-        pixels_of = _PointPixels(xs, ys, spp, point_sample, paths.primary)
+        pixels_of = _PointPixels(order, spp, point_sample, paths.primary)
         floor_white = 0.0
         if not settings.reference and settings.error_floor_luminance is None and settings.error_floor > 0:
             with timer("error_floor"):

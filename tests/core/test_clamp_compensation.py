@@ -97,7 +97,7 @@ def test_compensation_points_are_diffuse_near_and_weighted_by_the_falloff(cornel
     settings = RenderSettings(**REF)
     setup = renderer.light_setup(settings.resolve()[0])
     scene = setup.scene
-    _, _, _, _, paths = renderer._camera_paths(scene, settings.resolve()[0], None)
+    _, _, paths = renderer._camera_paths(scene, settings.resolve()[0], None)
     d_min, k = 0.1 * scene.diagonal(), 4
     out = compensate(paths, scene, renderer.tracer, renderer.tri_normal_geo, surface_points, d_min, k,
                      renderer.offset_scale)
@@ -139,7 +139,7 @@ def test_the_seed_changes_the_compensation_rays(cornell):
     renderer = Renderer(cornell)
     settings = RenderSettings(**REF).resolve()[0]
     scene = renderer.light_setup(settings).scene
-    _, _, _, _, paths = renderer._camera_paths(scene, settings, None)
+    _, _, paths = renderer._camera_paths(scene, settings, None)
     d_min, k = 0.1 * scene.diagonal(), 4
 
     def added(seed):
@@ -176,7 +176,7 @@ def test_at_one_bounce_the_compensation_points_receive_only_direct_light(cornell
     settings = RenderSettings(indirect_bounces=1, vpl_compensation=4, **REF).resolve()[0]
     setup = renderer.light_setup(settings)
     direct = renderer._setups[None]
-    _, _, _, _, paths = renderer._camera_paths(setup.scene, settings, None)
+    _, _, paths = renderer._camera_paths(setup.scene, settings, None)
     out = compensate(paths, setup.scene, renderer.tracer, renderer.tri_normal_geo, surface_points,
                      0.1 * setup.scene.diagonal(), 4, renderer.offset_scale)
     added = np.flatnonzero(out.compensation)
@@ -223,7 +223,7 @@ def test_each_level_is_lit_by_the_vpls_within_the_bounce_limit(cornell, bounces)
     assert set(np.unique(vpls.bounce)) == set(range(1, bounces + 1))
     assert setup.scene.n_vpl_traced == len(vpls)
     # the render's camera paths, compensated (d_min = the clamp, 2 levels)
-    _, _, _, _, out = renderer._camera_paths(setup.scene, settings, None)
+    _, _, out = renderer._camera_paths(setup.scene, settings, None)
     level = compensation_level(setup.scene, out.points.object)
     np.testing.assert_array_equal(level == 0, ~out.compensation)
     for lv in range(3):

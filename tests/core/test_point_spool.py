@@ -131,7 +131,7 @@ def test_the_parent_holds_no_frame_of_points(monkeypatch):
             held[spool] = tracemalloc.get_traced_memory()[0] - start
         finally:
             tracemalloc.stop()
-        n = len(out[4].points)
+        n = len(out[2].points)
         del out
     renderer.close()
     assert n > 15000

@@ -11,6 +11,7 @@ import pytest
 from lightcuts_core import testscenes, visgrid
 from lightcuts_core.memory import traced_peak
 from lightcuts_core.render import Renderer, _PointPixels, _PointRows
+from lightcuts_core.tile_order import TileOrder
 from lightcuts_core.visgrid import cell_counts, flat_cell_ids, grid_geometry, points_in_cells
 from lightcuts_core.visgrid_frame import frame_grid
 
@@ -138,7 +139,8 @@ def test_pixels_and_rows_of_the_frame_as_the_arrays_they_replace():
     primary = rng.random(100) < 0.6
     old = np.stack([np.repeat(xs, spp)[point_sample], np.repeat(ys, spp)[point_sample]], axis=1)
     old[~primary] = -1
-    pixels = _PointPixels(xs, ys, spp, point_sample, primary)
+    order = TileOrder(6, 4, 8, np.stack([xs, ys], axis=1), np.zeros(1, np.int64), np.array([0, xs.size]))
+    pixels = _PointPixels(order, spp, point_sample, primary)
     index = np.array([0, 5, 99, 5, 42])
     assert np.array_equal(pixels[index], old[index]) and np.array_equal(pixels[np.arange(100)], old)
     rows = np.flatnonzero(primary)
@@ -157,7 +159,7 @@ def _frame_points(scene):
     try:
         from lightcuts_core.render import RenderSettings
         settings, _ = RenderSettings(threads=1, processes=False).resolve()
-        return renderer._camera_paths(scene, settings, None)[4].points
+        return renderer._camera_paths(scene, settings, None)[2].points
     finally:
         renderer.close()
 

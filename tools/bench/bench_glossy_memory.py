@@ -50,7 +50,7 @@ def main(argv=None):
         before = tracemalloc.get_traced_memory()[0]
         out = original(self, *a, **k)
         kept["bytes"] = tracemalloc.get_traced_memory()[0] - before
-        kept["points"] = len(out[4].points)
+        kept["points"] = len(out[2].points)
         return out
 
     render_mod.Renderer._camera_paths = camera_paths

@@ -91,7 +91,8 @@ def _cut_pairs(scene, settings, pixel_of_sample):
     ``scene`` (its samples: pixel_of_sample maps them to pixels)."""
     renderer = Renderer(scene, threads=settings.threads)
     try:
-        xs, ys, _tile, _w, paths = renderer._camera_paths(scene, settings, None)
+        order, _w, paths = renderer._camera_paths(scene, settings, None)
+        xs, ys = order.xy(slice(0, order.size))
         prim = np.flatnonzero(paths.primary)
         points = paths.points.take(prim)
         cuts = _RecordingCuts(points, renderer.forest, scene, renderer.tracer, settings.error, settings.max_cut,

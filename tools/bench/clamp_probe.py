@@ -42,7 +42,7 @@ def main(argv=None):
     renderer = R.Renderer(exported.scene, threads=2)
     try:
         setup = renderer.light_setup(settings)
-        _, _, _, _, paths = renderer._camera_paths(setup.scene, settings, None)
+        _, _, paths = renderer._camera_paths(setup.scene, settings, None)
         points = paths.points.take(np.flatnonzero(paths.primary))
         n = points.position.shape[0]
         k = min(n, R.CLAMP_PROBE_POINTS, max(32, R.CLAMP_PROBE_PAIRS // max(len(setup.vpls), 1)))

@@ -119,7 +119,7 @@ def camera_only(renderer, scene, settings, batches, repeat):
                 out = renderer._camera_paths(scene, resolved, None)
             cpu = time.process_time() - c0
             print(f"run {r + 1}: batches of {b:>9,} samples: CPU {cpu:6.2f} s, own peak {p.bytes / MiB:8.1f} MiB, "
-                  f"{len(out[4].points):,} shading points")
+                  f"{len(out[2].points):,} shading points")
             del out
     tracemalloc.stop()
     renderer.close()
