@@ -69,7 +69,11 @@ def render_command(args) -> int:
             return 2
     from .memory import NotEnoughMemory
     try:
-        renderer = Renderer(scene, threads=settings.threads, seed=settings.seed)
+        # (the scene held once: in the Renderer's shared blocks when the
+        # tiles may go to worker processes, scene_block.py; the loaded
+        # arrays are dropped here so they are not a second copy)
+        renderer = Renderer(scene, threads=settings.threads, seed=settings.seed, processes=settings.processes)
+        del scene
         try:
             progress = None if args.quiet else _progress_bar(sys.stderr)
             result = renderer.render(settings, progress=progress)

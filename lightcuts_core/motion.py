@@ -106,7 +106,10 @@ def render_motion(motion: MotionScene, settings=None,
         # (the light forest is kept from the previous time when the lights
         # are the same: the add-on holds lamps at the shutter's centre)
         shared = forest if k and same_lights(motion.steps[k - 1], step) else None
-        renderer = Renderer(step, threads=settings.threads, seed=settings.seed, forest=shared)
+        # (its scene in shared blocks when the tiles may go to worker
+        # processes, as render() makes them; none in threads, scene_block.py)
+        renderer = Renderer(step, threads=settings.threads, seed=settings.seed, forest=shared,
+                            processes=settings.processes)
         forest = renderer.forest
         try:
             res = renderer.render(dataclasses.replace(settings, motion_step=(k, n)), progress=step_progress,

@@ -96,3 +96,39 @@ def test_error_floor_flag(scene_file, tmp_path, monkeypatch):
     with pytest.raises(SystemExit) as refused:   # (a usage error: the setting's range, settings.py)
         main(["render", scene_file, "-o", str(tmp_path / "c.exr"), "--quiet", "--error-floor", "-1"])
     assert refused.value.code == 2
+
+
+def test_the_scene_is_held_once_in_shared_blocks_only_for_worker_processes(scene_file, tmp_path, monkeypatch):
+    """With worker processes (the default, 2 threads) the command line's
+    Renderer holds the scene in its shared blocks (scene_block.py) and the
+    loaded scene is freed before the render (one copy on the machine, not
+    the loaded arrays beside the blocks); with --no-processes no block is
+    made (it would be a second copy, for nothing)."""
+    import gc
+    import weakref
+
+    from lightcuts_core import cli, shared_arrays
+    monkeypatch.setattr(shared_arrays, "SHARED_MIN_BYTES", 1)   # (the tiny scene's arrays are small)
+    seen = []
+    loaded = {}
+    real_load = cli.load_scene
+
+    def load(path):
+        scene = real_load(path)
+        loaded["scene"] = weakref.ref(scene)
+        return scene
+
+    class Spy(cli.Renderer):
+        def render(self, settings, **kwargs):
+            gc.collect()
+            seen.append((settings.processes, self._blocks.names(), loaded["scene"]() is None,
+                         bool(self.scene.tri_vertices.flags.writeable)))
+            return super().render(settings, **kwargs)
+
+    monkeypatch.setattr(cli, "load_scene", load)
+    monkeypatch.setattr(cli, "Renderer", Spy)
+    assert _render(scene_file, tmp_path, "--threads", "2")[0] == 0
+    assert _render(scene_file, tmp_path, "--threads", "2", "--no-processes")[0] == 0
+    (processes, blocks, freed, writeable), (processes_off, blocks_off, _, writeable_off) = seen
+    assert processes and len(blocks) == 2 and freed and not writeable   # the blocks' read-only views
+    assert not processes_off and blocks_off == [] and writeable_off

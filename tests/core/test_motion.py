@@ -228,3 +228,28 @@ def test_one_error_floor_serves_every_time(monkeypatch):
     motion = _motion(3)
     got = render_motion(motion, RenderSettings(processes=False, threads=1, error_floor=0.03))
     assert len(calls) == 1 and got.stats.error_floor_luminance > 0
+
+
+def test_each_times_renderer_holds_shared_blocks_only_for_worker_processes(monkeypatch):
+    """render_motion's Renderers are made as render()'s: the scene in shared
+    blocks when the tiles may go to worker processes (scene_block.py), none
+    in threads (a block would be a second copy of the step beside the
+    caller's)."""
+    from lightcuts_core import render as render_module, shared_arrays
+    monkeypatch.setattr(shared_arrays, "SHARED_MIN_BYTES", 1)   # (the tiny scene's arrays are small)
+    made = []
+
+    class Spy(render_module.Renderer):
+        def render(self, settings, **kwargs):
+            made.append((settings.processes, self._blocks.names()))
+            return super().render(settings, **kwargs)
+
+    monkeypatch.setattr(render_module, "Renderer", Spy)
+    base = testscenes.tiny_scene(16, 12)
+    steps = [_moved(base, (0.1 * k, 0, 0)) for k in range(2)]
+    for processes in (False, True):
+        render_motion(MotionScene(steps, np.zeros(2)),
+                      RenderSettings(processes=processes, threads=2, visibility_grid=False))
+    assert [p for p, _ in made] == [False, False, True, True]
+    assert all(names == [] for p, names in made if not p)
+    assert all(len(names) == 2 for p, names in made if p)
