@@ -16,8 +16,18 @@ from .passes import (EXTRA_PASSES, aovs_needed, cryptomatte_metadata, enabled_pa
 
 # What the last render did (read by the command line tool and the tests):
 # "stats" (the core's RenderStats), "times" (EngineTimes), "reports", the
-# exported "scene", the core's "result", "cancelled", "error".
+# core's "result", "cancelled", "error", "export_stats"; the exported
+# "scene" and "motion" (MotionScene) only with KEEP_EXPORT, else None.
 LAST_RENDER: dict = {}
+
+# Whether LAST_RENDER keeps the exported scene (and motion blur's scenes at
+# the shutter times) after the render. False: it does not, so Blender holds
+# no copy of the scene's arrays once a render is done (the core held its
+# own in the Renderer's shared blocks, closed with it; docs/PERFORMANCE.md,
+# "Memory and scale: the night city"). The add-on tests set it True to
+# check what was exported (tests/addon/conftest.py); lightcuts-render
+# (addon/cli.py) reads only the result, stats and times.
+KEEP_EXPORT = False
 
 
 @dataclasses.dataclass
@@ -263,8 +273,8 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
             for message in take_warnings(scene):
                 self._report('WARNING', message)
         lc_scene = exported.scene
-        LAST_RENDER["scene"] = lc_scene
-        LAST_RENDER["motion"] = motion
+        LAST_RENDER["scene"] = lc_scene if KEEP_EXPORT else None
+        LAST_RENDER["motion"] = motion if KEEP_EXPORT else None
         LAST_RENDER["export_stats"] = exported.stats
         t_export = time.perf_counter() - t_start
         if self.cancel_requested():

@@ -22,6 +22,15 @@ def addon():
     # break other test modules sharing the session.
 
 
+@pytest.fixture(autouse=True)
+def keep_export(monkeypatch):
+    """The tests read the exported scene of a render (LAST_RENDER["scene"],
+    ["motion"]), which the engine keeps only with KEEP_EXPORT
+    (test_engine.py checks that it keeps none by default)."""
+    from lightcuts_addon import engine
+    monkeypatch.setattr(engine, "KEEP_EXPORT", True)
+
+
 @pytest.fixture
 def empty_scene(addon):
     """A factory-empty file with the Lightcuts engine selected."""

@@ -268,3 +268,39 @@ def test_worker_processes_render_in_blender_and_a_failure_is_reported(empty_scen
     record = render_lightcuts(empty_scene)
     assert record["stats"].workers == "2 threads" and not record["result"].warnings
     np.testing.assert_array_equal(record["result"].radiance, in_workers)
+
+
+@pytest.mark.parametrize("keep", [False, True])
+def test_no_copy_of_the_scene_is_kept_after_a_render(empty_scene, monkeypatch, keep):
+    """After a render the engine holds no reference to the exported scene
+    (LAST_RENDER keeps the result, stats and times that lightcuts-render
+    reads; the scene's arrays go with the render): the exported Scene is
+    collected once the render is done. KEEP_EXPORT (the add-on tests'
+    switch) keeps it."""
+    import gc
+    import weakref
+
+    pytest.importorskip("lightcuts_core.render")
+    from lightcuts_addon import engine
+    from lightcuts_addon.export import scene as export_module
+    basic_scene(empty_scene)
+    exported = []
+    real = export_module.export_scene
+
+    def export_scene(*args, **kwargs):
+        out = real(*args, **kwargs)
+        exported.append(weakref.ref(out.scene))
+        return out
+
+    monkeypatch.setattr(export_module, "export_scene", export_scene)
+    monkeypatch.setattr(engine, "KEEP_EXPORT", keep)
+    from blender_scenes import render_lightcuts
+    record = render_lightcuts(empty_scene)
+    gc.collect()
+    assert record["error"] is None and record["result"] is not None and record["stats"].pixels == 48 * 36
+    assert len(exported) == 1
+    if keep:
+        assert record["scene"] is exported[0]()
+    else:
+        assert record["scene"] is None and record["motion"] is None
+        assert exported[0]() is None, gc.get_referrers(exported[0]())
