@@ -559,11 +559,32 @@ def _attribute(ctx, args, p):
     return out,
 
 
+def backfacing(ctx) -> np.ndarray:
+    """(P,) bool: the hit seen from behind, wi . Ng < 0 (Cycles'
+    shader_setup_from_ray, SD_BACKFACING; wi = ctx.incoming points towards
+    the viewer)."""
+    return np.sum(np.asarray(ctx.geo_normal, np.float64) * np.asarray(ctx.incoming, np.float64), axis=1) < 0
+
+
+def viewer_side(ctx, v) -> np.ndarray:
+    """(P,3) v negated where the hit is backfacing: Cycles' sd->N = -N and
+    sd->Ng = -Ng there (shader_setup_from_ray)."""
+    return np.where(backfacing(ctx)[:, None], -v, v).astype(np.float32)
+
+
 @_op("geometry", 1)
 def _geometry(ctx, args, p):
-    """params: which = position | normal | geo_normal | incoming."""
-    return {"position": ctx.position, "normal": ctx.normal, "geo_normal": ctx.geo_normal,
-            "incoming": ctx.incoming}[p["which"]],
+    """Geometry (svm_node_geometry): params which = position (P) | normal
+    (sd->N) | geo_normal (sd->Ng) | incoming (sd->wi) | object_normal (the
+    Texture Coordinate's Normal: args the object-space normal, negated
+    with sd->N). sd->N and sd->Ng are on the viewer's side: negated on a
+    backfacing hit; wi and P are not."""
+    which = p["which"]
+    if which == "object_normal":
+        return viewer_side(ctx, _v(args[0], ctx.n)),
+    if which in ("normal", "geo_normal"):
+        return viewer_side(ctx, ctx.normal if which == "normal" else ctx.geo_normal),
+    return {"position": ctx.position, "incoming": ctx.incoming}[which],
 
 
 @_op("const", 1)
@@ -1268,7 +1289,7 @@ def _fresnel(ctx, args, p):
     n = ctx.n
     x = _f(args[0], n).astype(np.float64)
     wi = np.asarray(ctx.incoming, np.float64)
-    back = np.sum(np.asarray(ctx.geo_normal, np.float64) * wi, axis=1) < 0
+    back = backfacing(ctx)
     if args[1] is None:
         nrm = np.asarray(ctx.normal, np.float64) * np.where(back, -1.0, 1.0)[:, None]
     else:

@@ -576,9 +576,11 @@ class ProgramBuilder:
             return self.attribute(attr)
         if name == "Normal":
             # Cycles: the shading normal in object space (the corners' object-space
-            # normals interpolated, normalised: the inverse transpose is linear)
+            # normals interpolated, normalised: the inverse transpose is linear),
+            # from sd->N: negated on a backfacing hit
             reg = self.attribute("object_normal")
-            return self.emit("vector_math", [reg, None, None, None], {"operation": "NORMALIZE"})
+            reg = self.emit("vector_math", [reg, None, None, None], {"operation": "NORMALIZE"})
+            return self.emit("geometry", [reg], {"which": "object_normal"}, varying=True)
         return self._unsupported(node, feeds, f"output '{name}'")
 
     def _n_ShaderNodeUVMap(self, node, sock, name, feeds):

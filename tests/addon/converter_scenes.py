@@ -82,6 +82,10 @@ one variant per plane:
 - ``object_info``: Object Info's Location, Color, Alpha, Object Index,
   Material Index and Random of two objects of different colours, pass
   indices and names;
+- ``backface``: both bent planes turned over (seen from behind: Cycles'
+  sd->N and sd->Ng negated, shader_setup_from_ray): the Geometry node's
+  Normal, True Normal and Incoming as colours (plane 0); Texture
+  Coordinate's Normal (object space, from sd->N) (plane 1);
 - ``group``: one node group (Hue/Saturation and Math inside, a colour and
   a float input) used twice per material with different inputs, and a
   nested group.
@@ -97,8 +101,8 @@ import numpy as np
 import texture_scenes as ts
 
 # the kinds test_converters_cycles renders (and make_converter_refs.py makes)
-KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info")
-BENT = ("normal_coords", "normal_node", "vector_transform", "camera_nodes", "fresnel")   # the kinds on bent, tilted, smooth planes
+KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface")
+BENT = ("normal_coords", "normal_node", "vector_transform", "camera_nodes", "fresnel", "backface")   # the kinds on bent, tilted, smooth planes
 SAMPLES = 64   # Cycles samples per reference (pixel-centre sampling, suns: no noise but the AA filter's)
 
 
@@ -160,7 +164,7 @@ def _planes(scene, kind, colour_of):
         ob.data.materials.append(mat)
         if kind in BENT:
             _bend(ob, k)
-        if kind == "fresnel" and k == 1:
+        if (kind == "fresnel" and k == 1) or kind == "backface":
             ob.rotation_euler.x += math.pi     # (seen from behind: Cycles' backfacing branches)
         if kind == "object_info":
             ob.color = ((0.9, 0.4, 0.2, 0.6), (0.3, 0.8, 0.5, 0.9))[k]
@@ -816,6 +820,23 @@ def _object_info(nt, k):
     return _rgb(nt, r, g, b)
 
 
+def _backface(nt, k):
+    """Seen from behind: 0.5 + 0.4 x (Geometry Normal.x, True Normal.y,
+    Incoming.z) (plane 0); 0.5 + 0.4 x Texture Coordinate Normal (plane 1)."""
+
+    def xyz(sock):
+        node = nt.nodes.new("ShaderNodeSeparateXYZ")
+        nt.links.new(sock, node.inputs[0])
+        return [node.outputs[c] for c in "XYZ"]
+
+    if k == 0:
+        geo = nt.nodes.new("ShaderNodeNewGeometry")
+        n, ng, wi = xyz(geo.outputs["Normal"]), xyz(geo.outputs["True Normal"]), xyz(geo.outputs["Incoming"])
+        return _rgb(nt, _lin(nt, n[0], 0.4, 0.5), _lin(nt, ng[1], 0.4, 0.5), _lin(nt, wi[2], 0.4, 0.5))
+    coords = nt.nodes.new("ShaderNodeTexCoord")
+    return _rgb(nt, *(_lin(nt, c, 0.4, 0.5) for c in xyz(coords.outputs["Normal"])))
+
+
 def _inner_group():
     """A group: Colour out = Hue/Saturation(Colour in, Saturation = 0.5 + Amount)."""
     group = bpy.data.node_groups.get("LC Inner")
@@ -897,7 +918,7 @@ CHAINS = {"hue_sat": _hue_sat, "math": _math_chain, "vector_math": _vector_math,
           "map_range_smooth": _map_range_smooth, "map_range_vector": _map_range_vector,
           "clamp_range": _clamp_range, "vector_rotate": _vector_rotate, "normal_node": _normal_node,
           "vector_transform": _vector_transform, "camera_nodes": _camera_nodes, "fresnel": _fresnel,
-          "normal_map_spaces": _normal_map_spaces, "object_info": _object_info}
+          "normal_map_spaces": _normal_map_spaces, "object_info": _object_info, "backface": _backface}
 
 
 def build_scene(kind: str):
