@@ -1,20 +1,19 @@
-"""The colour of a black body at temperature T (Blender's Blackbody node).
+"""The colour of a black body at temperature T (Blender's Blackbody node and
+a light's Temperature).
 
-``blackbody_rgb(kelvin)`` (K,) -> (K, 3) linear Rec.709 (Blender's default
-scene-linear space), normalised to Rec.709 luminance 1: the temperature
-changes the hue only, as Cycles' Blackbody node and a light's Temperature do.
-Computed from first principles rather than a fitted table: Planck's law
+``blackbody_rgb(kelvin)`` (K,) -> (K, 3) scene-linear Rec.709 (Blender's
+default working space), of Rec.709 luminance 1 (the temperature sets the
+hue only), clamped to >= 0: Cycles' own piecewise fit of Planck's law
+(svm_math_blackbody_color_rec709 in kernel/svm/math_util.h, coefficients
+kernel/tables.h), so the node matches Cycles exactly rather than to a few
+percent. Per interval i of T (edges 965, 1167, 1449, 1902, 3315, 6365 K):
 
-    B(lambda, T) = 2 h c^2 / lambda^5 / (exp(h c / (lambda k T)) - 1)
+    R = r0 / T + r1 T + r2,   G = g0 / T + g1 T + g2,
+    B = ((b0 T + b1) T + b2) T + b3;
 
-integrated against the CIE 1931 2-degree colour matching functions in the
-analytic multi-lobe form of Wyman, Sloan and Shirley (2013), XYZ -> linear
-Rec.709 (D65), divided by Y. Cycles clamps the result to >= 0 and treats
-T < 800 K as 800 K and T > 12000 K as 12000 K; so does this. Against
-Blender's own ``Light.temperature_color`` (tests/addon/test_light_nodes.py)
-the difference is below 1% per channel over 3000-12000 K, 2% at 2000 K
-(7% in the faint blue channel) and up to 6% in red below 1500 K, where the
-analytic matching functions are least accurate (the luminance stays 1).
+T >= 12000 K and T < 800 K give Cycles' constants at those ends (its
+"arbitrary lower limit, matching OSL"). The fit's primaries are Rec.709's
+(Cycles' rec709_to_rgb is the identity in Blender's default colour space).
 """
 
 from __future__ import annotations
@@ -23,42 +22,45 @@ import numpy as np
 
 T_MIN, T_MAX = 800.0, 12000.0
 
-_LAMBDA_NM = np.arange(360.0, 831.0, 1.0)          # (L,) the visible range, 1 nm steps
+_EDGES = np.array([965.0, 1167.0, 1449.0, 1902.0, 3315.0, 6365.0])   # interval i: T >= _EDGES[i - 1]
 
-# Wyman, Sloan & Shirley 2013, "multi-lobe" fit: (weight, mu, sigma below, sigma above) per lobe
-_X_LOBES = ((1.056, 599.8, 37.9, 31.0), (0.362, 442.0, 16.0, 26.7), (-0.065, 501.1, 20.4, 26.2))
-_Y_LOBES = ((0.821, 568.8, 46.9, 40.5), (0.286, 530.9, 16.3, 31.1))
-_Z_LOBES = ((1.217, 437.0, 11.8, 36.0), (0.681, 459.0, 26.0, 13.8))
-
-# CIE XYZ -> linear Rec.709 / sRGB primaries, D65 white
-XYZ_TO_REC709 = np.array([[3.2404542, -1.5371385, -0.4985314],
-                          [-0.9692660, 1.8760108, 0.0415560],
-                          [0.0556434, -0.2040259, 1.0572252]])
-
-
-def _lobes(lobes, lam):
-    out = np.zeros_like(lam)
-    for w, mu, s_lo, s_hi in lobes:
-        s = np.where(lam < mu, s_lo, s_hi)
-        out += w * np.exp(-0.5 * ((lam - mu) / s) ** 2)      # g(x; mu, s1, s2)
-    return out
-
-
-_CMF = np.stack([_lobes(_X_LOBES, _LAMBDA_NM), _lobes(_Y_LOBES, _LAMBDA_NM),
-                 _lobes(_Z_LOBES, _LAMBDA_NM)], axis=1)       # (L, 3) xbar, ybar, zbar
+_R = np.array([[1.61919106e+03, -2.05010916e-03, 5.02995757e+00],
+               [2.48845471e+03, -1.11330907e-03, 3.22621544e+00],
+               [3.34143193e+03, -4.86551192e-04, 1.76486769e+00],
+               [4.09461742e+03, -1.27446582e-04, 7.25731635e-01],
+               [4.67028036e+03, 2.91258199e-05, 1.26703442e-01],
+               [4.59509185e+03, 2.87495649e-05, 1.50345020e-01],
+               [3.78717450e+03, 9.35907826e-06, 3.99075871e-01]], np.float32)
+_G = np.array([[-4.88999748e+02, 6.04330754e-04, -7.55807526e-02],
+               [-7.55994277e+02, 3.16730098e-04, 4.78306139e-01],
+               [-1.02363977e+03, 1.20223470e-04, 9.36662319e-01],
+               [-1.26571316e+03, 4.87340896e-06, 1.27054498e+00],
+               [-1.42529332e+03, -4.01150431e-05, 1.43972784e+00],
+               [-1.17554822e+03, -2.16378048e-05, 1.30408023e+00],
+               [-5.00799571e+02, -4.59832026e-06, 1.09098763e+00]], np.float32)
+_B = np.array([[5.96945309e-11, -4.85742887e-08, -9.70622247e-05, -4.07936148e-03],
+               [2.40430366e-11, 5.55021075e-08, -1.98503712e-04, 2.89312858e-02],
+               [-1.40949732e-11, 1.89878968e-07, -3.56632824e-04, 9.10767778e-02],
+               [-3.61460868e-11, 2.84822009e-07, -4.93211319e-04, 1.56723440e-01],
+               [-1.97075738e-11, 1.75359352e-07, -2.50542825e-04, -2.22783266e-02],
+               [-1.61997957e-13, -1.64216008e-08, 3.86216271e-04, -7.38077418e-01],
+               [6.72650283e-13, -2.73078809e-08, 4.24098264e-04, -7.52335691e-01]], np.float32)
+_HOT = np.array([0.8262954810464208, 0.9945080501520986, 1.566307710274283])      # T >= 12000 K
+_COLD = np.array([5.413294490189271, -0.20319390035873933, -0.0822535242887164])  # T < 800 K
 
 
 def blackbody_rgb(kelvin) -> np.ndarray:
     """(K,) temperatures in kelvin -> (K, 3) linear Rec.709 colours of luminance 1
     (a scalar gives (3,))."""
-    t = np.clip(np.asarray(kelvin, np.float64), T_MIN, T_MAX)
+    t = np.asarray(kelvin, np.float64)
     scalar = t.ndim == 0
     t = np.atleast_1d(t)
-    lam = _LAMBDA_NM * 1e-9
-    c2 = 1.4387769e-2                                         # h c / k, m K
-    # Planck B(lambda, T) up to a constant factor: lambda^-5 / (exp(c2 / (lambda T)) - 1)
-    spectrum = lam[None, :] ** -5 / np.expm1(c2 / (lam[None, :] * t[:, None]))   # (K, L)
-    xyz = spectrum @ _CMF                                     # (K, 3)
-    xyz = xyz / xyz[:, 1:2]                                   # Y = 1
-    rgb = np.maximum(xyz @ XYZ_TO_REC709.T, 0.0)              # (K, 3), Cycles clamps at 0
+    i = np.searchsorted(_EDGES, t, side="right")             # the interval: T >= _EDGES[i - 1]
+    r, g, b = _R[i].astype(np.float64), _G[i].astype(np.float64), _B[i].astype(np.float64)
+    tc = np.clip(t, T_MIN, T_MAX)
+    rgb = np.stack([r[:, 0] / tc + r[:, 1] * tc + r[:, 2],                 # r0 / T + r1 T + r2
+                    g[:, 0] / tc + g[:, 1] * tc + g[:, 2],                 # g0 / T + g1 T + g2
+                    ((b[:, 0] * tc + b[:, 1]) * tc + b[:, 2]) * tc + b[:, 3]], axis=1)   # ((b0 T + b1) T + b2) T + b3
+    rgb = np.where((t >= T_MAX)[:, None], _HOT, np.where((t < T_MIN)[:, None], _COLD, rgb))
+    rgb = np.maximum(rgb, 0.0)                                  # Cycles: max(colour, 0)
     return rgb[0] if scalar else rgb

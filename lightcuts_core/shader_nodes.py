@@ -40,6 +40,8 @@ import math
 
 import numpy as np
 
+from . import blackbody as _blackbody
+from . import hash as _hash
 from . import microfacet
 from . import textures as _textures
 from .shading import LUMINANCE
@@ -1421,6 +1423,28 @@ def _tex_checker(ctx, args, p):
     f = ((xi % 2 == yi % 2) == (zi % 2 == 1)).astype(np.float32)
     colour = np.where(f[:, None] == 1, _v(args[1], n), _v(args[2], n))
     return colour.astype(np.float32), f
+
+
+@_op("tex_white_noise", 2)
+def _tex_white_noise(ctx, args, p):
+    """White Noise (svm_node_tex_white_noise): args vector, w; params
+    dimensions 1-4. Value = hash_float*_to_float, Color =
+    hash_float*_to_float3 of w (1D), (x, y) (2D), (x, y, z) (3D),
+    (x, y, z, w) (4D) (lightcuts_core.hash: Cycles' util/hash.h). Outputs
+    Color, Value."""
+    n = ctx.n
+    v = _v(args[0], n)
+    w = _f(args[1], n).astype(np.float32)
+    keys = {1: (w,), 2: (v[:, 0], v[:, 1]), 3: (v[:, 0], v[:, 1], v[:, 2]),
+            4: (v[:, 0], v[:, 1], v[:, 2], w)}[int(p["dimensions"])]
+    return _hash.hash_float_to_float3(*keys), _hash.hash_float_to_float(*keys)
+
+
+@_op("blackbody", 1)
+def _blackbody_op(ctx, args, p):
+    """Blackbody (svm_node_blackbody): args temperature (K) -> the colour of
+    lightcuts_core.blackbody (Cycles' fit, scene linear Rec.709, >= 0)."""
+    return _blackbody.blackbody_rgb(_f(args[0], ctx.n)).astype(np.float32),
 
 
 @_op("tex_gradient", 2)

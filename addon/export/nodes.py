@@ -675,7 +675,19 @@ class ProgramBuilder:
                         {"type": node.gradient_type}, varying=True)
         return reg if name == "Color" else reg + 1
 
+    def _n_ShaderNodeTexWhiteNoise(self, node, sock, name, feeds):
+        # Cycles svm_node_tex_white_noise: Cycles' hashes of the Vector (its
+        # value when unlinked, as Cycles' WhiteNoiseTextureNode) and W
+        dims = {"1D": 1, "2D": 2, "3D": 3, "4D": 4}[node.noise_dimensions]
+        reg = self.emit("tex_white_noise", [self.input(node, "Vector", 'vector'), self.input(node, "W", 'float')],
+                        {"dimensions": dims})
+        return reg if name == "Color" else reg + 1
+
     # converters ---------------------------------------------------------------
+    def _n_ShaderNodeBlackbody(self, node, sock, name, feeds):
+        # Cycles svm_node_blackbody (lightcuts_core.blackbody, Cycles' fit)
+        return self.emit("blackbody", [self.input(node, "Temperature", 'float')])
+
     def _n_ShaderNodeMapping(self, node, sock, name, feeds):
         kind = node.vector_type
         args = [self.input(node, "Vector", 'vector')]

@@ -86,6 +86,11 @@ one variant per plane:
   sd->N and sd->Ng negated, shader_setup_from_ray): the Geometry node's
   Normal, True Normal and Incoming as colours (plane 0); Texture
   Coordinate's Normal (object space, from sd->N) (plane 1);
+- ``noise_blackbody``: White Noise (Cycles' hashes of the float bits) of
+  UV cells (floor(6 u), floor(4 v): the same floats in both renderers), 2D
+  Color and 3D Value (plane 0), 1D and 4D with W, and an unlinked 3D
+  Vector (plane 1); Blackbody of a temperature from 1000 K to 13000 K
+  along u (every interval of Cycles' fit) into the colour (both);
 - ``group``: one node group (Hue/Saturation and Math inside, a colour and
   a float input) used twice per material with different inputs, and a
   nested group.
@@ -101,7 +106,7 @@ import numpy as np
 import texture_scenes as ts
 
 # the kinds test_converters_cycles renders (and make_converter_refs.py makes)
-KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface")
+KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody")
 BENT = ("normal_coords", "normal_node", "vector_transform", "camera_nodes", "fresnel", "backface")   # the kinds on bent, tilted, smooth planes
 SAMPLES = 64   # Cycles samples per reference (pixel-centre sampling, suns: no noise but the AA filter's)
 
@@ -837,6 +842,37 @@ def _backface(nt, k):
     return _rgb(nt, *(_lin(nt, c, 0.4, 0.5) for c in xyz(coords.outputs["Normal"])))
 
 
+def _noise_blackbody(nt, k):
+    """White Noise of UV cells times a Blackbody colour (see the module's list)."""
+    u, v = _uv(nt)
+    cu, cv = _math(nt, "FLOOR", _math(nt, "MULTIPLY", u, 6.0)), _math(nt, "FLOOR", _math(nt, "MULTIPLY", v, 4.0))
+    cell = nt.nodes.new("ShaderNodeCombineXYZ")
+    nt.links.new(cu, cell.inputs[0])
+    nt.links.new(cv, cell.inputs[1])
+    cell.inputs[2].default_value = 0.25 + k
+
+    def noise(dims, vector=True, w=None):
+        node = nt.nodes.new("ShaderNodeTexWhiteNoise")
+        node.noise_dimensions = dims
+        if vector:
+            nt.links.new(cell.outputs[0], node.inputs["Vector"])
+        if w is not None:
+            nt.links.new(w, node.inputs["W"])
+        return node
+
+    body = nt.nodes.new("ShaderNodeBlackbody")
+    nt.links.new(_lin(nt, u, 12000.0, 1000.0), body.inputs["Temperature"])
+    if k == 0:
+        colour = noise("2D").outputs["Color"]
+        value = noise("3D").outputs["Value"]
+    else:
+        colour = noise("4D", w=_math(nt, "ADD", cv, 0.5)).outputs["Color"]
+        value = _math(nt, "ADD", noise("1D", vector=False, w=cu).outputs["Value"],
+                      noise("3D", vector=False).outputs["Value"])
+    tint = _mix_node(nt, "RGBA", "MULTIPLY", 1.0, colour, body.outputs[0])
+    return _mix_node(nt, "RGBA", "MIX", 0.3, tint, _rgb(nt, value, value, value))
+
+
 def _inner_group():
     """A group: Colour out = Hue/Saturation(Colour in, Saturation = 0.5 + Amount)."""
     group = bpy.data.node_groups.get("LC Inner")
@@ -918,7 +954,7 @@ CHAINS = {"hue_sat": _hue_sat, "math": _math_chain, "vector_math": _vector_math,
           "map_range_smooth": _map_range_smooth, "map_range_vector": _map_range_vector,
           "clamp_range": _clamp_range, "vector_rotate": _vector_rotate, "normal_node": _normal_node,
           "vector_transform": _vector_transform, "camera_nodes": _camera_nodes, "fresnel": _fresnel,
-          "normal_map_spaces": _normal_map_spaces, "object_info": _object_info, "backface": _backface}
+          "normal_map_spaces": _normal_map_spaces, "object_info": _object_info, "backface": _backface, "noise_blackbody": _noise_blackbody}
 
 
 def build_scene(kind: str):

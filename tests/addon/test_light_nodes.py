@@ -50,19 +50,20 @@ def test_light_node_trees_match_cycles(addon):
 
 
 def test_blackbody_colour_is_blenders():
+    """Cycles' fit (the Blackbody node and Light.temperature_color share it),
+    over every interval of the fit and both ends (Light.temperature: >= 800 K)."""
     from lightcuts_core.blackbody import blackbody_rgb
     light = bpy.data.lights.new("BlackbodyProbe", "POINT")
     light.use_temperature = True
-    temps = np.array([2000.0, 3000.0, 4000.0, 5000.0, 6500.0, 8000.0, 12000.0])
+    temps = np.array([800.0, 900.0, 1000.0, 1300.0, 1500.0, 2000.0, 3000.0, 4000.0, 5000.0, 6500.0,
+                      8000.0, 11999.0, 12000.0, 20000.0])
     blender = []
     for t in temps:
         light.temperature = t
         blender.append(light.temperature_color[:3])
     bpy.data.lights.remove(light)
     ours = blackbody_rgb(temps)
-    np.testing.assert_allclose(ours @ [0.2126729, 0.7151522, 0.0721750], 1.0, atol=1e-6)   # Y = 1
-    np.testing.assert_allclose(ours[1:], np.array(blender)[1:], rtol=0.01)     # 3000 K and up: < 1%
-    np.testing.assert_allclose(ours[0, :2], np.array(blender)[0, :2], rtol=0.02)
+    np.testing.assert_allclose(ours, np.array(blender), rtol=1e-5, atol=1e-6)   # float precision
 
 
 def test_unevaluated_nodes_are_named(addon):

@@ -30,9 +30,9 @@ def _convert(mat):
 # Nodes not evaluated natively and not baked here (their colour output on
 # the Diffuse BSDF's Color): each must be named, with material and socket.
 UNSUPPORTED = ['ShaderNodeTexVoronoi', 'ShaderNodeTexWave', 'ShaderNodeTexBrick', 'ShaderNodeTexMagic',
-               'ShaderNodeTexNoise', 'ShaderNodeTexWhiteNoise', 'ShaderNodeAmbientOcclusion',
+               'ShaderNodeTexNoise', 'ShaderNodeAmbientOcclusion',
                'ShaderNodeLightPath',
-               'ShaderNodeBlackbody', 'ShaderNodeWavelength', 'ShaderNodeTexSky',
+               'ShaderNodeWavelength', 'ShaderNodeTexSky',
                # (named by the same path; a test each since the issue 13 audit)
                'ShaderNodeTexGabor', 'ShaderNodeTexEnvironment', 'ShaderNodeTexIES', 'ShaderNodeBevel',
                'ShaderNodeTangent', 'ShaderNodeWireframe',
