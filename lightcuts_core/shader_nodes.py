@@ -1311,6 +1311,38 @@ def _fresnel(ctx, args, p):
     return out.astype(np.float32),
 
 
+@_op("tangent", 1)
+def _tangent(ctx, args, p):
+    """Tangent (svm_node_tangent): params direction RADIAL | UV_MAP, axis
+    X | Y | Z, attribute ("generated" or "tangent:<uv map>"). Radial, with
+    g the Generated coordinates: T = (0, -(g.z - 0.5), g.y - 0.5) about X,
+    (-(g.z - 0.5), 0, g.x - 0.5) about Y, (-(g.y - 0.5), g.x - 0.5, 0)
+    about Z; UV map: T the map's object-space MikkTSpace tangent (the
+    attribute holds it in world space, M T: M^-1 brings it back), zeros
+    where the mesh has none. Then T' = M^-T T (object_normal_transform,
+    M the attribute OBJECT_MATRIX) and the output N x normalize(T' x N)
+    (N the shading normal; the same on either side)."""
+    n = ctx.n
+    a = np.asarray(ctx.attribute(OBJECT_MATRIX), np.float64)
+    m = a.reshape(n, 3, 4)[:, :, :3] if a.ndim == 2 and a.shape[1] == 12 else np.broadcast_to(np.eye(3), (n, 3, 3))
+    inv = _safe_inv(m)
+    if p["direction"] == "UV_MAP":
+        tw = np.asarray(ctx.attribute(p["attribute"]), np.float64)[:, :3]
+        missing = np.sum(tw * tw, axis=1) == 0
+        t = np.einsum("pij,pj->pi", inv, tw)                                 # M^-1 (M T)
+    else:
+        g = np.asarray(ctx.attribute(p["attribute"]), np.float64)[:, :3] - 0.5
+        zero = np.zeros(n)
+        t = {"X": (zero, -g[:, 2], g[:, 1]), "Y": (-g[:, 2], zero, g[:, 0]),
+             "Z": (-g[:, 1], g[:, 0], zero)}[p["axis"]]
+        t = np.stack(t, axis=1)
+        missing = np.zeros(n, bool)
+    t = _unit(np.einsum("pji,pj->pi", inv, t))                               # normalize(M^-T T)
+    nrm = np.asarray(ctx.normal, np.float64)
+    out = np.cross(nrm, _unit(np.cross(t, nrm)))                             # N x normalize(T' x N)
+    return np.where(missing[:, None], 0.0, out).astype(np.float32),
+
+
 @_op("normal_map_space", 1)
 def _normal_map_space(ctx, args, p):
     """Object and world space normal maps (Cycles svm_node_normal_map):

@@ -907,6 +907,14 @@ class ProgramBuilder:
             return self.emit("const", [[x / length for x in direction] if length > 0 else [0.0, 0.0, 0.0]])
         return self.emit("normal_dot", [self.input(node, "Normal", 'vector')], {"direction": direction})
 
+    def _n_ShaderNodeTangent(self, node, sock, name, feeds):
+        # Cycles svm_node_tangent: radial about an axis of the Generated
+        # coordinates, or the UV map's tangent
+        attr = "tangent:" + node.uv_map if node.direction_type == 'UV_MAP' else "generated"
+        self.attributes.update((attr, shader_nodes.OBJECT_MATRIX))
+        return self.emit("tangent", [], {"direction": node.direction_type, "axis": node.axis, "attribute": attr},
+                         varying=True)
+
     def _n_ShaderNodeNormalMap(self, node, sock, name, feeds):
         if node.space != 'TANGENT':
             # object / world space (Cycles svm_node_normal_map; the Blender spaces negate y and z)

@@ -91,6 +91,9 @@ one variant per plane:
   Color and 3D Value (plane 0), 1D and 4D with W, and an unlinked 3D
   Vector (plane 1); Blackbody of a temperature from 1000 K to 13000 K
   along u (every interval of Cycles' fit) into the colour (both);
+- ``tangent``: the Tangent node as a colour on bent, tilted, non-uniformly
+  scaled planes: Radial about Z and about X (plane 0), the UV map's
+  tangent and Radial about Y (plane 1);
 - ``group``: one node group (Hue/Saturation and Math inside, a colour and
   a float input) used twice per material with different inputs, and a
   nested group.
@@ -106,8 +109,8 @@ import numpy as np
 import texture_scenes as ts
 
 # the kinds test_converters_cycles renders (and make_converter_refs.py makes)
-KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody")
-BENT = ("normal_coords", "normal_node", "vector_transform", "camera_nodes", "fresnel", "backface")   # the kinds on bent, tilted, smooth planes
+KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody", "tangent")
+BENT = ("normal_coords", "normal_node", "vector_transform", "camera_nodes", "fresnel", "backface", "tangent")   # the kinds on bent, tilted, smooth planes
 SAMPLES = 64   # Cycles samples per reference (pixel-centre sampling, suns: no noise but the AA filter's)
 
 
@@ -178,7 +181,7 @@ def _planes(scene, kind, colour_of):
         if kind == "normal_map_spaces":
             ob.rotation_euler = ((0.25, 0.0, 0.3), (-0.2, 0.15, -0.4))[k]
             ob.scale = (1.0, 0.8, 1.3)
-        if kind == "vector_transform":
+        if kind in ("vector_transform", "tangent"):
             ob.scale = (0.9, 0.75, 0.6)        # (normals: by the inverse transpose)
         if kind == "uv_maps":
             # a second UV map, "Decals": the first rotated by 90 degrees and scaled 1.5
@@ -873,6 +876,24 @@ def _noise_blackbody(nt, k):
     return _mix_node(nt, "RGBA", "MIX", 0.3, tint, _rgb(nt, value, value, value))
 
 
+def _tangent(nt, k):
+    """Two Tangent nodes, 0.5 + 0.4 T each, mixed 60:40 into the colour."""
+    def tangent(direction, axis="Z"):
+        node = nt.nodes.new("ShaderNodeTangent")
+        node.direction_type = direction
+        node.axis = axis
+        scaled = nt.nodes.new("ShaderNodeVectorMath")
+        scaled.operation = "MULTIPLY_ADD"
+        nt.links.new(node.outputs[0], scaled.inputs[0])
+        scaled.inputs[1].default_value = (0.4, 0.4, 0.4)
+        scaled.inputs[2].default_value = (0.5, 0.5, 0.5)
+        return scaled.outputs[0]
+
+    a, b = ((tangent("RADIAL", "Z"), tangent("RADIAL", "X")) if k == 0 else
+            (tangent("UV_MAP"), tangent("RADIAL", "Y")))
+    return _mix_node(nt, "RGBA", "MIX", 0.4, a, b)
+
+
 def _inner_group():
     """A group: Colour out = Hue/Saturation(Colour in, Saturation = 0.5 + Amount)."""
     group = bpy.data.node_groups.get("LC Inner")
@@ -954,7 +975,7 @@ CHAINS = {"hue_sat": _hue_sat, "math": _math_chain, "vector_math": _vector_math,
           "map_range_smooth": _map_range_smooth, "map_range_vector": _map_range_vector,
           "clamp_range": _clamp_range, "vector_rotate": _vector_rotate, "normal_node": _normal_node,
           "vector_transform": _vector_transform, "camera_nodes": _camera_nodes, "fresnel": _fresnel,
-          "normal_map_spaces": _normal_map_spaces, "object_info": _object_info, "backface": _backface, "noise_blackbody": _noise_blackbody}
+          "normal_map_spaces": _normal_map_spaces, "object_info": _object_info, "backface": _backface, "noise_blackbody": _noise_blackbody, "tangent": _tangent}
 
 
 def build_scene(kind: str):

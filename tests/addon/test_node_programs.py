@@ -35,7 +35,7 @@ UNSUPPORTED = ['ShaderNodeTexVoronoi', 'ShaderNodeTexWave', 'ShaderNodeTexBrick'
                'ShaderNodeWavelength', 'ShaderNodeTexSky',
                # (named by the same path; a test each since the issue 13 audit)
                'ShaderNodeTexGabor', 'ShaderNodeTexEnvironment', 'ShaderNodeTexIES', 'ShaderNodeBevel',
-               'ShaderNodeTangent', 'ShaderNodeWireframe',
+               'ShaderNodeWireframe',
                'ShaderNodeHairInfo', 'ShaderNodePointInfo', 'ShaderNodeParticleInfo', 'ShaderNodeLightFalloff',
                'ShaderNodeVolumeInfo']
 
