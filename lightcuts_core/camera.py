@@ -253,6 +253,47 @@ def generate_rays(scene, px: np.ndarray, py: np.ndarray):
     return np.ascontiguousarray(origin, np.float32), np.ascontiguousarray(direction, np.float32)
 
 
+def world_to_window(scene, position: np.ndarray):
+    """Texture Coordinate's Window (Cycles' camera_world_to_ndc, z = 0):
+    (P,3) world points -> (P,3) float32 (x, y) in [0, 1] over the frame
+    (0, 0) its bottom-left corner, the inverse of ``generate_rays``: with
+    (px, py) the point's projection in pixels (y down from the top edge),
+    (px / w, 1 - py / h, 0). None for a panoramic camera (not projected
+    here). Perspective: with l = R^T (P - eye) in camera axes (R the
+    unscaled camera rotation), sx = l.x / (-l.z 2 tan(fov / 2)) and sy
+    likewise; orthographic sx = l.x / ortho_scale; then px = (sx - shift.x)
+    d + w / 2, py = h / 2 - (sy - shift.y) d, d = max(w, h). A viewport
+    camera (view, window matrices): ((clip.x / clip.w + 1) / 2,
+    (clip.y / clip.w + 1) / 2) of clip = window view P."""
+    pos = np.asarray(position, np.float64)
+    out = np.zeros((pos.shape[0], 3), np.float32)
+    if getattr(scene, "camera_window_matrix", None) is not None:
+        pers = np.asarray(scene.camera_window_matrix, np.float64) @ np.asarray(scene.camera_view_matrix, np.float64)
+        clip = pos @ pers[:3, :3].T + pers[:3, 3]
+        w = pos @ pers[3, :3] + pers[3, 3]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            out[:, :2] = (clip[:, :2] / w[:, None] + 1.0) * 0.5                  # (clip / w + 1) / 2
+        return np.nan_to_num(out, nan=0.0, posinf=0.0, neginf=0.0)
+    if scene.camera_type == "PANO":
+        return None
+    w, h = scene.width, scene.height
+    d = max(w, h)
+    m = np.asarray(scene.camera_to_world, np.float64)
+    rot = m[:3, :3] / np.linalg.norm(m[:3, :3], axis=0, keepdims=True)
+    local = (pos - m[:3, 3]) @ rot                                             # R^T (P - eye)
+    if scene.camera_type == "PERSP":
+        half = math.tan(0.5 * scene.camera_fov)
+        depth = -local[:, 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            sxy = local[:, :2] / (depth[:, None] * 2 * half)                     # l.xy / (-l.z 2 tan(fov / 2))
+    else:
+        sxy = local[:, :2] / scene.camera_ortho_scale
+    shift = np.asarray(scene.camera_shift, np.float64)
+    out[:, 0] = ((sxy[:, 0] - shift[0]) * d + 0.5 * w) / w                     # px / w
+    out[:, 1] = 1.0 - (0.5 * h - (sxy[:, 1] - shift[1]) * d) / h               # 1 - py / h
+    return np.nan_to_num(out, nan=0.0, posinf=0.0, neginf=0.0)
+
+
 def region_pixels(x0: int, y0: int, x1: int, y1: int) -> np.ndarray:
     """The pixels (x, y) of the region [x0, x1) x [y0, y1) (row 0 at the
     top), (Q,2) int64 in row order: the ``pixels`` of a render border."""

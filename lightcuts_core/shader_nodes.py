@@ -117,8 +117,10 @@ class Context:
     """
 
     def __init__(self, n, position, normal, geo_normal, incoming, footprint, attribute_fn,
-                 gradient_fn=None, textures=(), camera_to_world=None):
+                 gradient_fn=None, textures=(), camera_to_world=None, window_fn=None):
         self.n = int(n)
+        # window_fn(position (P,3)) -> (P,3) the Texture Coordinate's Window, or None
+        self.window_fn = window_fn
         # (4,4) Cycles' camera-to-world (Vector Transform's camera space); None = identity
         self.camera_to_world = camera_to_world
         self.position = position
@@ -147,7 +149,8 @@ class Context:
     def shifted(self, offset: np.ndarray) -> "Context":
         """The same points moved by ``offset (P,3)`` along their surface."""
         ctx = Context(self.n, self.position + offset, self.normal, self.geo_normal, self.incoming,
-                      self.footprint, self._attribute_fn, self._gradient_fn, self.textures, self.camera_to_world)
+                      self.footprint, self._attribute_fn, self._gradient_fn, self.textures, self.camera_to_world,
+                      self.window_fn)
         ctx.offset = offset if self.offset is None else self.offset + offset
         return ctx
 
@@ -1258,12 +1261,17 @@ def _camera_data(ctx, args, p):
 @_op("tex_coord", 1)
 def _tex_coord(ctx, args, p):
     """Texture Coordinate outputs of svm_node_tex_coord computed from the
-    hit: params which = camera (C^-1 (P - c), Cycles' camera space),
+    hit: params which = window (the camera's projection of P in [0, 1]^2,
+    z = 0), camera (C^-1 (P - c), Cycles' camera space),
     reflection (2 (N . wi) N - wi, wi towards the viewer, world space),
     object_of (A P + b, params matrix the 3 x 4 rows of the other object's
     inverse world matrix)."""
     which = p["which"]
     pos = np.asarray(ctx.position, np.float64)
+    if which == "window":
+        # Cycles camera_world_to_ndc(P), z = 0 (lightcuts_core.camera.world_to_window)
+        out = None if ctx.window_fn is None else ctx.window_fn(ctx.position)
+        return (np.zeros((ctx.n, 3), np.float32) if out is None else np.asarray(out, np.float32)),
     if which == "camera":
         cam = np.eye(4) if ctx.camera_to_world is None else np.asarray(ctx.camera_to_world, np.float64)
         out = (pos - cam[:3, 3]) @ np.linalg.inv(cam[:3, :3]).T

@@ -84,6 +84,7 @@ import json
 
 import numpy as np
 
+from . import camera
 from . import shader_nodes
 
 # Terms of SurfaceSample the renderer honours beyond diffuse, specular,
@@ -577,4 +578,5 @@ def _context(scene, hit: SurfaceHit, rows: np.ndarray) -> "shader_nodes.Context"
     return shader_nodes.Context(
         rows.size, np.asarray(hit.position, np.float32)[rows], np.asarray(hit.normal, np.float32)[rows],
         np.asarray(hit.geo_normal, np.float32)[rows], -np.asarray(hit.direction, np.float32)[rows],
-        footprint, attribute, gradient, scene.textures, cycles_camera_to_world(scene))
+        footprint, attribute, gradient, scene.textures, cycles_camera_to_world(scene),
+        lambda position: camera.world_to_window(scene, position))

@@ -571,6 +571,14 @@ class ProgramBuilder:
             return self.emit("tex_coord", [], {"which": "object_of", "matrix": inv[:3, :4].tolist()}, varying=True)
         if name in ("Camera", "Reflection"):
             return self.emit("tex_coord", [], {"which": name.lower()}, varying=True)
+        if name == "Window":
+            # Cycles camera_world_to_ndc: the scene camera's projection
+            # (lightcuts_core.camera.world_to_window); a panorama's is not
+            import bpy
+            cam = getattr(bpy.context.scene, "camera", None)
+            if cam is not None and getattr(cam.data, "type", "PERSP") == 'PANO':
+                return self._unsupported(node, feeds, "output 'Window' (with a panoramic camera)")
+            return self.emit("tex_coord", [], {"which": "window"}, varying=True)
         attr = {"UV": "uv:", "Generated": "generated", "Object": "object"}.get(name)
         if attr is not None:
             return self.attribute(attr)

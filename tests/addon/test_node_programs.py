@@ -54,16 +54,24 @@ def test_unsupported_node_is_named(addon, kind):
 
 def test_unsupported_node_settings_are_named(addon):
     """Outputs and settings of native nodes that are not evaluated natively:
-    the Texture Coordinate's Window output, the Geometry's Pointiness
+    the Texture Coordinate's Window output under a panoramic camera (native
+    for perspective and orthographic ones), the Geometry's Pointiness
     (every Math / Vector Math operation, Mix blend mode, Map Range
     interpolation and data type, Clamp type and Normal Map space is
     native)."""
-    for kind, output in (('ShaderNodeTexCoord', "Window"), ('ShaderNodeNewGeometry', "Pointiness")):
-        mat, nt, bsdf = _material(f"Odd{output}")
-        node = nt.nodes.new(kind)
-        nt.links.new(node.outputs[output], bsdf.inputs["Color"])
-        _, warnings = _convert(mat)
-        assert any(f"'Odd{output}'" in w and node.name in w and output in w for w in warnings), warnings
+    cam = bpy.data.objects.new("PanoCam", bpy.data.cameras.new("PanoCam"))
+    cam.data.type = 'PANO'
+    bpy.context.scene.collection.objects.link(cam)
+    bpy.context.scene.camera = cam
+    try:
+        for kind, output in (('ShaderNodeTexCoord', "Window"), ('ShaderNodeNewGeometry', "Pointiness")):
+            mat, nt, bsdf = _material(f"Odd{output}")
+            node = nt.nodes.new(kind)
+            nt.links.new(node.outputs[output], bsdf.inputs["Color"])
+            _, warnings = _convert(mat)
+            assert any(f"'Odd{output}'" in w and node.name in w and output in w for w in warnings), warnings
+    finally:
+        bpy.data.objects.remove(cam)
 
 
 @pytest.mark.parametrize("kind, setting", [
