@@ -544,9 +544,14 @@ def _v(x, n):
 
 
 def _normal_arg(ctx, x):
+    """A closure's (or Bump's) Normal input in the engine's convention: the
+    unflipped side (render.surface_points faces it to the viewer). Node
+    values are Cycles' (sd->N on the viewer's side: Geometry, Normal Map,
+    Bump outputs negated on a backfacing hit), so a linked normal is
+    negated back there; unlinked: the shading normal."""
     if x is None:
         return ctx.normal
-    n = _v(x, ctx.n)
+    n = viewer_side(ctx, _v(x, ctx.n))
     length = np.linalg.norm(n, axis=1, keepdims=True)
     return np.where(length > 1e-12, n / np.maximum(length, 1e-30), ctx.normal)
 
@@ -1360,7 +1365,8 @@ def _normal_map_space(ctx, args, p):
     OBJECT_MATRIX); WORLD, BLENDER_WORLD: normalize(c); strength s:
     normalize(N + (N' - N) s), N the unflipped shading normal (Cycles
     negates N' and sd->N on a backfacing hit: the same result there); a
-    zero N' is N. params space. args strength, colour."""
+    zero N' is N; the output negated on a backfacing hit (a node value,
+    Cycles' convention). params space. args strength, colour."""
     n = ctx.n
     space = p["space"]
     c = 2.0 * (_v(args[1], n).astype(np.float64) - 0.5)
@@ -1376,7 +1382,7 @@ def _normal_map_space(ctx, args, p):
     strength = np.maximum(_f(args[0], n).astype(np.float64), 0.0)[:, None]
     mixed = np.where(strength != 1.0, _unit(normal + (out - normal) * strength), out)   # N + (N' - N) s
     zero = np.sum(mixed * mixed, axis=1, keepdims=True) == 0
-    return np.where(zero, normal, mixed).astype(np.float32),
+    return viewer_side(ctx, np.where(zero, normal, mixed)),                 # Cycles: -N backfacing
 
 
 @_op("object_info", 1)
@@ -1538,7 +1544,7 @@ def _normal_map(ctx, args, p):
     out = normal + (out - normal) * s
     out /= np.maximum(np.sqrt(_dot3(out, out))[:, None], 1e-30)
     has_t = (_dot3(t4[:, :3], t4[:, :3]) > 0)[:, None]                   # |t| > 0
-    return np.where(has_t, out, normal).astype(np.float32),
+    return viewer_side(ctx, np.where(has_t, out, normal)),                  # Cycles: -N backfacing
 
 
 def _dot3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -1574,7 +1580,7 @@ def _bump(ctx, args, p):
     out /= np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-30)
     out = normal + (out - normal) * strength
     out /= np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-30)
-    return out.astype(np.float32),
+    return viewer_side(ctx, out),          # (a node value: on the viewer's side, as _normal_arg takes it back)
 
 
 # -- closures ------------------------------------------------------------------

@@ -84,8 +84,9 @@ one variant per plane:
   indices and names;
 - ``backface``: both bent planes turned over (seen from behind: Cycles'
   sd->N and sd->Ng negated, shader_setup_from_ray): the Geometry node's
-  Normal, True Normal and Incoming as colours (plane 0); Texture
-  Coordinate's Normal (object space, from sd->N) (plane 1);
+  Normal, True Normal and Incoming as colours, the Normal tilted into the
+  Diffuse BSDF's Normal (plane 0); Texture Coordinate's Normal (object
+  space, from sd->N), a tangent-space Normal Map into the Normal (plane 1);
 - ``noise_blackbody``: White Noise (Cycles' hashes of the float bits) of
   UV cells (floor(6 u), floor(4 v): the same floats in both renderers), 2D
   Color and 3D Value (plane 0), 1D and 4D with W, and an unlinked 3D
@@ -840,11 +841,22 @@ def _backface(nt, k):
         nt.links.new(sock, node.inputs[0])
         return [node.outputs[c] for c in "XYZ"]
 
+    bsdf = next(n for n in nt.nodes if n.bl_idname == "ShaderNodeBsdfDiffuse")
     if k == 0:
         geo = nt.nodes.new("ShaderNodeNewGeometry")
         n, ng, wi = xyz(geo.outputs["Normal"]), xyz(geo.outputs["True Normal"]), xyz(geo.outputs["Incoming"])
+        # the shading normal tilted, into the closure's Normal (Cycles' convention: sd->N's side)
+        tilt = nt.nodes.new("ShaderNodeVectorMath")
+        tilt.operation = "ADD"
+        nt.links.new(geo.outputs["Normal"], tilt.inputs[0])
+        tilt.inputs[1].default_value = (0.5, 0.0, 0.0)
+        nt.links.new(tilt.outputs[0], bsdf.inputs["Normal"])
         return _rgb(nt, _lin(nt, n[0], 0.4, 0.5), _lin(nt, ng[1], 0.4, 0.5), _lin(nt, wi[2], 0.4, 0.5))
     coords = nt.nodes.new("ShaderNodeTexCoord")
+    u, v = _uv(nt)
+    nmap = nt.nodes.new("ShaderNodeNormalMap")
+    nt.links.new(_rgb(nt, _lin(nt, u, 0.4, 0.3), _lin(nt, v, 0.3, 0.4), 0.9), nmap.inputs["Color"])
+    nt.links.new(nmap.outputs[0], bsdf.inputs["Normal"])
     return _rgb(nt, *(_lin(nt, c, 0.4, 0.5) for c in xyz(coords.outputs["Normal"])))
 
 
