@@ -68,7 +68,9 @@ class CutResult:
     point used (block cuts), None when every point had its own cut (1);
     stats: the batch's CutStats; light_groups (P,G,3) float64: the part of
     radiance from each light group's trees (LightForest.node_group;
-    lightsets.py), None without light groups."""
+    lightsets.py), None without light groups; shaft_proofs: the shaft
+    answers a worker process tested for the tile (shaftcells.ShaftProofs,
+    merged into the parent's cache), else None."""
 
     radiance: np.ndarray
     cut_size: np.ndarray
@@ -78,6 +80,7 @@ class CutResult:
     indirect: np.ndarray | None = None
     block_size: np.ndarray | None = None
     light_groups: np.ndarray | None = None
+    shaft_proofs: object = None   # shaftcells.ShaftProofs a worker process tested for this tile (lower bounds)
 
 
 def group_sums(forest, n_points, pt, node, contrib) -> np.ndarray:

@@ -855,7 +855,8 @@ class Renderer:
         and tile_task(i) (a TileTask) per tile; returns the tiles not done
         after a stop. Their CPU, Embree CPU and rays are added to this
         renderer's, their shafts (lower bounds) to the set-up's
-        FullVisibility counts."""
+        FullVisibility counts and their new shaft proofs to its cache
+        (shaftcells.CellShafts.merge)."""
         full_visibility = worker_setup.full_visibility
         if settings.scheduler:
             from . import cluster
@@ -872,6 +873,9 @@ class Renderer:
             if full_visibility is not None:  # (the worker's copy counted the tile's shafts)
                 full_visibility.shafts_tested += int(res.stats.shafts_tested)
                 full_visibility.shafts_empty += int(res.stats.shafts_empty)
+                if full_visibility.cells is not None:   # (its new proofs: the next render's workers get them)
+                    full_visibility.cells.merge(res.shaft_proofs)
+                res.shaft_proofs = None
             tile_done(i, res)
 
         return pool.run(worker_setup, tile_task, n_tiles, on_done, should_stop)

@@ -36,8 +36,11 @@ tested no more (its pairs answer "not proven", always safe); off by
 default, see MIN_PROOF_RATE.
 
 The cache (CellShafts) is kept by the FullVisibility of a render set-up
-(each worker process its own copy) across batches, tiles and renders;
-threads share it under a lock.
+across batches, tiles and renders; threads share it under a lock. A
+worker process gets the parent's copy with each render's set-up and drops
+it at the render's end: its new answers go back with each tile's result
+(CellShafts.take_new, ShaftProofs) and the parent merges them
+(CellShafts.merge), so the next render's workers start with them.
 """
 
 from __future__ import annotations
@@ -70,6 +73,18 @@ def sorted_lookup(keys: np.ndarray, vals: np.ndarray, query: np.ndarray) -> tupl
     values = np.zeros(query.shape, vals.dtype)
     values[found] = vals[pos[found]]
     return found, values
+
+
+@dataclasses.dataclass
+class ShaftProofs:
+    """Shaft answers tested in a worker since its last tile reply:
+    surface-cell keys cell_key (N,) int64 (all >= 0), nodes (N,) int64 and
+    answers empty (N,) bool (CellShafts.take_new, merged by the parent with
+    CellShafts.merge)."""
+
+    cell_key: np.ndarray
+    node: np.ndarray
+    empty: np.ndarray
 
 
 @dataclasses.dataclass
@@ -190,10 +205,14 @@ class CellShafts:
         self.pair_vals = np.zeros(0, bool)
         self.bound_keys = np.zeros(0, np.int64)     # sorted pair keys with a cell lower bound
         self.bound_vals = np.zeros((0, 3))          # their (cos_c, sin_c, geo) (lowerbounds.cell_lower_bound_g)
+        self.record = False                         # (a worker's copy: log new answers for take_new)
+        self._log = []                              # ShaftProofs not yet taken
 
     def __getstate__(self):
         state = self.__dict__.copy()
         del state["_lock"]
+        state["_log"] = []
+        state["record"] = False
         return state
 
     def __setstate__(self, state):
@@ -315,5 +334,41 @@ class CellShafts:
                 vals = np.concatenate([self.pair_vals, empty])
                 keys, first = np.unique(keys, return_index=True)   # (another thread's duplicates)
                 self.pair_keys, self.pair_vals = keys, vals[first]
+                if self.record:
+                    self._log.append(ShaftProofs(u_key, u_node.astype(np.int64), empty.astype(bool)))
         out[sel] = answer[inv.reshape(-1)]
         return out
+
+    def take_new(self) -> "ShaftProofs | None":
+        """The answers tested since the last call (a worker's copy, record
+        set), None if none; the log is emptied."""
+        with self._lock:
+            log, self._log = self._log, []
+        if not log:
+            return None
+        return ShaftProofs(np.concatenate([p.cell_key for p in log]), np.concatenate([p.node for p in log]),
+                           np.concatenate([p.empty for p in log]))
+
+    def merge(self, proofs: "ShaftProofs | None") -> None:
+        """Add answers tested elsewhere (a worker's take_new) to this cache;
+        pairs already known keep their answer (the test is deterministic:
+        both agree)."""
+        if proofs is None or proofs.cell_key.size == 0:
+            return
+        with self._lock:
+            ukeys, inv_c = np.unique(proofs.cell_key, return_inverse=True)
+            ids = self._cell_ids(ukeys)[inv_c.reshape(-1)]
+            pk = ids * self.n_nodes + proofs.node
+            known, _ = sorted_lookup(self.pair_keys, self.pair_vals, pk)
+            add = np.flatnonzero(~known)
+            if add.size == 0:
+                return
+            pk, empty, ids = pk[add], proofs.empty[add], ids[add]
+            keys, first = np.unique(np.concatenate([self.pair_keys, pk]), return_index=True)
+            vals = np.concatenate([self.pair_vals, empty])[first]
+            new = first >= self.pair_keys.size     # (the pairs added, once each)
+            j = first[new] - self.pair_keys.size
+            self.tested = self.tested + np.bincount(ids[j], minlength=self.tested.size)
+            self.proven = self.proven + np.bincount(ids[j], weights=empty[j],
+                                                    minlength=self.proven.size).astype(np.int64)
+            self.pair_keys, self.pair_vals = keys, vals

@@ -572,6 +572,9 @@ def _load_setup(setup, tracer_type) -> tuple:
     from . import shared_arrays
     if isinstance(setup, bytes):
         setup = shared_arrays.loads(setup)
+    cells = getattr(setup.full_visibility, "cells", None)
+    if cells is not None:   # (the copy is dropped with the set-up: its new proofs go back per tile)
+        cells.record = True
     return tracer_type(setup.scene.tri_vertices, threads=1, corners=setup.tri_corners), setup
 
 
@@ -590,6 +593,8 @@ def _tile_reply(state, i: int, task: TileTask, earlier) -> tuple:
         if full_visibility is not None:  # (this tile's shafts, not the copy's running counts)
             result.stats.shafts_tested = full_visibility.shafts_tested - shafts0[0]
             result.stats.shafts_empty = full_visibility.shafts_empty - shafts0[1]
+            if full_visibility.cells is not None:   # (its new proofs, for the parent's cache)
+                result.shaft_proofs = full_visibility.cells.take_new()
     except Exception:
         return ("error", i, traceback.format_exc())
     return ("done", i, result, time.process_time(), earlier[0] + tracer.cpu_seconds,

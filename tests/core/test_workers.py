@@ -146,6 +146,22 @@ def test_a_threads_spare_arrays_do_not_change_its_next_tile(scene):
     blockcuts.release_spares()
 
 
+def test_workers_proofs_reach_the_next_render(scene):
+    """The shaft answers a worker process tests go back with its tiles and
+    into the parent's cache (shaftcells.CellShafts.merge): the second render
+    of a scene tests fewer shafts than the first (without the merge every
+    render's workers start from the same cold copy and test as many), and
+    gives the same image."""
+    renderer = Renderer(scene, threads=2)
+    first = renderer.render(_settings("lower_bounds", threads=2, processes=True))
+    cells = renderer.lower_bounds().cells
+    assert first.stats.workers == "2 processes" and first.stats.shafts_tested > 0
+    assert cells.pair_keys.size > 0 and cells.tested.sum() == cells.pair_keys.size
+    second = renderer.render(_settings("lower_bounds", threads=2, processes=True))
+    assert second.stats.shafts_tested < first.stats.shafts_tested / 4
+    _assert_same(first, second)
+
+
 def test_work_in_the_workers_is_counted(scene):
     """The renderer counts the workers' rays and CPU: every shadow ray of
     the image plus the camera rays, and Embree CPU within the workers' CPU."""
