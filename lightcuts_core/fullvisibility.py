@@ -97,6 +97,10 @@ class FullVisibility:
         self.point_fallback = bool(point_fallback)
         self.shafts_tested = 0
         self.shafts_empty = 0
+        # (point, node) pairs given a lower bound, and pairs proven with it
+        # (PointCuts.prove; this process's threads only): the cost model's counts
+        self.bound_pairs = 0
+        self.proofs = 0
         self.cells = None
         # with cells: the lower bounds of the proofs per (surface cell, node),
         # cached (cell_lower_errors); False: per (point, node) (lower_errors)

@@ -307,12 +307,14 @@ class PointCuts(CutRefinement):
             useful = ((lb > 0) & (f_err[cand] - lb <= threshold[f_pt[cand]])
                       & (np.take(front[:, _MGV], cand, axis=0) > 0).any(axis=1))
             test, lb = cand[useful], lb[useful]
+            fv.bound_pairs += int(cand.size)
             if test.size:
                 if state is not None and not (state[useful] == 2).any():
                     empty = state[useful] == 1
                 else:
                     empty = fv.prove(forest, self.shaft_groups, f_pt[test], f_node[test])
                 proven = test[empty]
+                fv.proofs += int(proven.size)
                 front_i[proven, _VIS] = 1
                 f_err[proven] = np.maximum(f_err[proven] - lb[empty], 0)
                 want[proven] = False
@@ -339,6 +341,11 @@ class PointCuts(CutRefinement):
             ch = np.take(self.tables.children, parent_i[:, _NODE], axis=0)
             kinds = self.tables.single_kind if self.tables.single_kind is not None else ch[:, 5]
             c_vis = parent_i[:, _VIS] != 0 if self.full_visibility is not None else None
+            if c_vis is not None and not c_vis.any():
+                # (prove() keeps a proven node out of the refined set and
+                # pull() forgets proofs, so this is the usual case: none of
+                # the passes for proven parents below, as without lower bounds)
+                c_vis = None
         o_mgv = shadowed_pairs(self.scene, self.points, c_pt, kinds, ch[:, 4], self.tracer, self.offset_scale,
                                timer, self.stats_rays, n, c_vis)
         with timer("cut_selection"):
