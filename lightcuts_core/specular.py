@@ -50,7 +50,11 @@ throughput beta, with the surface's coverage ``alpha``, into
   inside a rough dielectric near total internal reflection
   (_inside_reflection): INSIDE_SPLIT rays of weight 1 / INSIDE_SPLIT each
   (splitting: the same expectation, less variance where the path leaves
-  the glass near the critical angle, whose transmission lobe is sharp).
+  the glass near the critical angle, whose transmission lobe is sharp);
+  each split ray goes on as a path while its hits stay inside near total
+  internal reflection, and from its first other hit on its continuations
+  are merged back into one path by a Russian roulette of probability
+  1 / INSIDE_SPLIT (INSIDE_SPLIT_MERGE: Arvo & Kirk 1990).
   Their random numbers are hashes
   of the seed, the sample's key (render.py: pixel and sample) and the
   branches the path took (_mix, _uniform): the same whatever the order of
@@ -146,6 +150,17 @@ INSIDE_SPLIT = 8
 # reflection carries at least half the path; at IOR 1.5 from 41.5 deg inside
 # on, the critical angle 41.8 deg)
 INSIDE_SPLIT_FRESNEL = 0.5
+# The split rays' continuations merged back into one path by a Russian
+# roulette (Arvo & Kirk 1990's splitting and roulette): each goes on with
+# probability p = 1 / INSIDE_SPLIT and carries 1 / p more (unbiased), so the
+# subtree below that hit costs about one path's rays and points, not
+# INSIDE_SPLIT paths' (_merge_inside_split). Where: MERGE_FIRST at each split
+# ray's first hit; MERGE_EXIT at its first hit that is not itself inside near
+# total internal reflection (_inside_reflection: while F(n.wo) >= 0.5 the
+# split ray goes on as a path, its next exit near the critical angle still
+# to come); MERGE_NEVER: each split ray goes on as a path.
+MERGE_NEVER, MERGE_FIRST, MERGE_EXIT = "never", "first", "exit"
+INSIDE_SPLIT_MERGE = MERGE_EXIT
 
 # Russian roulette on the glossy rays after a path's first glossy bounce:
 # such a ray goes on with probability p = min(1, w / GLOSSY_ROULETTE), w the
@@ -396,7 +411,8 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
     kind = np.full(n_rays, AREA_CAMERA, np.int32)   # which rays see which area lights
     sees = np.ones(n_rays, bool)         # gathers what is represented as lights (not a glossy ray)
     # 0: the path has not split yet; 1: it took its N glossy (or rough
-    # refraction) rays; 2: and its INSIDE_SPLIT rays inside a dielectric
+    # refraction) rays; 2: and its INSIDE_SPLIT rays inside a dielectric;
+    # 3: beyond those rays' first hits (merged back: INSIDE_SPLIT_MERGE)
     split = np.zeros(n_rays, np.int8)
     # Cycles' min_ray_pdf of each ray's path (Filter Glossy: microfacet.py):
     # inf at the camera, the least pdf of its glossy rays since
@@ -541,13 +557,20 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
                           else background_radiance(scene, dirn[hit[c]]))
                 np.add.at(catcher_background, hs[c], hb[c] * behind)
         # Continued rays.
+        # (the hits inside a rough dielectric near total internal reflection)
+        boost = _inside_reflection(points, surf, entering)
         nxt = _continue(hit, entering, points, surf, coverage, hb, dirn, limits, offset,
                         glossy, transmission, transparent, bounces, shade, straight,
-                        (sees, split, glossy_gather.any, path, min_pdf), lit_transmission)
+                        (sees, split, glossy_gather.any, path, min_pdf), lit_transmission, boost)
         if nxt is None:
             break
         (rows, new_beta, new_org, new_dir, counters, new_shade, new_straight, new_kind, new_sees, new_split,
          new_path, new_pdf) = nxt
+        if INSIDE_SPLIT_MERGE != MERGE_NEVER:
+            parent = split[hit][rows]
+            if INSIDE_SPLIT_MERGE == MERGE_EXIT and boost is not None:
+                parent = np.where(boost[rows], np.int8(0), parent)   # (near TIR: goes on as a path)
+            _merge_inside_split(parent, new_beta, new_split, new_path)
         keep = luminance(new_beta) > MIN_THROUGHPUT
         sample = hs[rows][keep]
         beta = new_beta[keep]
@@ -606,7 +629,8 @@ def _retrace_by_kind(hits, kind_tracers: dict, org, dirn, kind, straight) -> Non
 
 
 def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverage, beta, direction, limits,
-              offset, glossy, transmission, transparent, bounces, shade, straight, gloss, lit_transmission=None):
+              offset, glossy, transmission, transparent, bounces, shade, straight, gloss, lit_transmission=None,
+              boost=None):
     """The rays that continue from the hits (rows index the hits): mirror
     and dielectric reflections, glossy rays, refractions and straight-through
     rays. entering (H,) bool: the ray hit the triangle's front face (its
@@ -615,8 +639,10 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
     their path ids, their min_ray_pdf (R,)). lit_transmission (H,) bool or
     None: the hits whose rough refraction is a transmission lobe the lights
     shade (dielectric.transmission_lobe_rows): their refraction rays gather
-    no light the lights stand for (as glossy rays). Returns None when there
-    are none.
+    no light the lights stand for (as glossy rays). boost (H,) bool or None:
+    the hits inside a rough dielectric near total internal reflection
+    (_inside_reflection: their glossy rays split once per path). Returns
+    None when there are none.
     A continued ray's min_ray_pdf is its parent's, a glossy ray's the least
     of it and its direction's pdf (mirror, glass and straight rays: Cycles'
     singular pdf 1e6 or a transparent bounce leaves it)."""
@@ -718,7 +744,7 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
         if rows.size:
             r, j, w, dd, pdf, level = _glossy_rays(rows, split, path, d, n, ng, points.ggx, coverage,
                                                    int(limits.glossy_samples), _other_closures(points, surf),
-                                                   boost=_inside_reflection(points, surf, entering))
+                                                   boost=boost)
             add(r, w, dd, (g[r] + 1, tr[r], tp[r], b[r] + 1), within[r], False, AREA_GLOSSY,
                 _PATH_GLOSSY + j.astype(np.uint64), ray_sees=False, ray_split=level, ray_pdf=pdf)
 
@@ -747,6 +773,22 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
     # A ray beyond its limits gathers emission and background only, and ends
     # at its next surface (through transparent ones, up to their limit).
     return rows, w, org, dirs, counters, within, is_straight, ray_kind, ray_sees, ray_split, ray_path, ray_pdf
+
+
+def _merge_inside_split(parent_split, beta, split, path) -> None:
+    """The continued rays of the inside split's rays' first hits (parent_split
+    (R,) int8 == 2), in place: kept with probability p = 1 / INSIDE_SPLIT
+    (u = _uniform(path, 6) of each ray's own path id, independent per ray),
+    beta (R,3) x 1 / p where kept, 0 where not (the caller drops rays of no
+    throughput); their split level (R,) int8 becomes 3 (merged: no split
+    again). E[beta'] = p x beta / p = beta (INSIDE_SPLIT_MERGE)."""
+    fresh = np.flatnonzero(parent_split == 2)
+    if fresh.size == 0 or INSIDE_SPLIT <= 1:
+        return
+    p = 1.0 / INSIDE_SPLIT
+    kept = _uniform(path[fresh], 6) < p
+    beta[fresh] *= np.where(kept, 1.0 / p, 0.0)[:, None]     # beta / p, or 0
+    split[fresh] = 3
 
 
 def _inside_reflection(points: ShadingPoints, surf: SurfaceSample, entering) -> np.ndarray | None:

@@ -10,17 +10,21 @@ the glass as the engine rendered it before rough transmission).
 Prints, per scene, the mean relative luminance error, its bias, the
 brightest pixel against Cycles' and the largest 4x4 block's error.
 
-    .venv/bin/python tools/bench/bench_rough_glass.py [KIND ...] --inside-split 1 8 [--seeds 0 1 2] [--every 2]
+    .venv/bin/python tools/bench/bench_rough_glass.py [KIND ...] --inside-split 1 8:never 8:exit [--seeds 0 1 2] [--every 2]
 
 renders each scene (exported once) by the core at each seed with each
 value of lightcuts_core.specular.INSIDE_SPLIT (the glossy rays of a later
 bounce inside a rough dielectric near total internal reflection; 1: one,
-as the other later bounces), the values interleaved per seed, and prints
+as the other later bounces; N:never each split ray goes on as a path,
+N:first its continuations merged back by the roulette at its first hit,
+N:exit at its first hit not near total internal reflection,
+specular.INSIDE_SPLIT_MERGE; N alone: the module's default), the values
+interleaved per seed, and prints
 per value and seed the same figures, the panes' bottom-edge row's
 brightest pixel (EDGE_ROW), the cost (secondary shading points, specular
 rays, the hits whose glossy rays were split inside) and the render's wall
-time; then per value the smallest time over the seeds and its ratio to
-the first value's. --every K: only the pixels of every K-th row and column
+and CPU time (this process's and its workers'); then per value the
+smallest of each over the seeds and its ratio to the first value's. --every K: only the pixels of every K-th row and column
 (those of EDGE_ROW's parity: the row is among them), the figures over
 those.
 
@@ -56,7 +60,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("kinds", nargs="*", default=list(KINDS))
     ap.add_argument("--smooth", action="store_true", help="render the glass with roughness 0")
-    ap.add_argument("--inside-split", type=int, nargs="+", default=None,
+    ap.add_argument("--inside-split", nargs="+", default=None,
                     help="compare these values of specular.INSIDE_SPLIT (core renders, interleaved)")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0])
     ap.add_argument("--every", type=int, default=1, help="--inside-split: every K-th row and column only")
@@ -112,7 +116,14 @@ def compare_inside_split(kinds, values, seeds, every=1):
     from lightcuts_addon import engine
     from lightcuts_addon.export.scene import export_scene
     from lightcuts_core import render as R, specular as S
-    saved = S.INSIDE_SPLIT
+    saved = S.INSIDE_SPLIT, S.INSIDE_SPLIT_MERGE
+
+    def variant(v):     # "N" or "N:never|first|exit" -> (INSIDE_SPLIT, INSIDE_SPLIT_MERGE)
+        n, _, how = str(v).partition(":")
+        if how not in ("", S.MERGE_NEVER, S.MERGE_FIRST, S.MERGE_EXIT):
+            raise SystemExit(f"--inside-split {v}: N or N:never, N:first, N:exit")
+        return int(n), how or saved[1]
+    variant_of = {v: variant(v) for v in values}
     split_hits = [0]
     glossy_rays = S._glossy_rays
 
@@ -139,18 +150,22 @@ def compare_inside_split(kinds, values, seeds, every=1):
         ref = t._reference(kind)[first::every, first::every]
         yr = ref @ t.LUMINANCE
         best = {v: float("inf") for v in values}
+        best_cpu = dict(best)
         for seed in seeds:
             for v in values:    # (interleaved: one render of each value per seed)
-                S.INSIDE_SPLIT = v
+                S.INSIDE_SPLIT, S.INSIDE_SPLIT_MERGE = variant_of[v]
                 split_hits[0] = 0
                 try:
-                    t0 = time.perf_counter()
+                    t0, c0 = time.perf_counter(), time.process_time()
                     res = R.render(lc, dataclasses.replace(base, seed=seed), pixels=pixels)
                     dt = time.perf_counter() - t0
+                    # (CPU: this process's threads and the worker processes')
+                    cpu = time.process_time() - c0 + float(res.stats.worker_cpu_seconds or 0.0)
                     img = res.radiance[first::every, first::every, :3].astype(np.float64)
                 finally:
-                    S.INSIDE_SPLIT = saved
+                    S.INSIDE_SPLIT, S.INSIDE_SPLIT_MERGE = saved
                 best[v] = min(best[v], dt)
+                best_cpu[v] = min(best_cpu[v], cpu)
                 s = check_units.compare(img, ref)
                 y = img @ t.LUMINANCE
                 print(f"{kind} INSIDE_SPLIT {v} seed {seed}: mean |rel err| {100 * s['mean_rel_err']:.2f}%, "
@@ -158,9 +173,10 @@ def compare_inside_split(kinds, values, seeds, every=1):
                       f"row {EDGE_ROW} brightest {y[edge].max():.3f} / {yr[edge].max():.3f}, "
                       f"largest 4x4 block {100 * t.block_errors(img, ref).max():.2f}%, {y.size} px, secondary "
                       f"points {res.stats.secondary_points}, specular rays {res.stats.specular_rays}, hits split "
-                      f"inside {split_hits[0]}, {dt:.2f} s", flush=True)
+                      f"inside {split_hits[0]}, {dt:.2f} s wall, {cpu:.2f} s CPU", flush=True)
         print(f"{kind}: best time " + ", ".join(
-            f"INSIDE_SPLIT {v} {best[v]:.2f} s ({best[v] / best[values[0]]:.2f}x)" for v in values), flush=True)
+            f"INSIDE_SPLIT {v} {best[v]:.2f} s ({best[v] / best[values[0]]:.2f}x), CPU {best_cpu[v]:.2f} s "
+            f"({best_cpu[v] / best_cpu[values[0]]:.2f}x)" for v in values), flush=True)
     S._glossy_rays = glossy_rays
 
 
