@@ -51,10 +51,8 @@ throughput beta, with the surface's coverage ``alpha``, into
   (_inside_reflection): INSIDE_SPLIT rays of weight 1 / INSIDE_SPLIT each
   (splitting: the same expectation, less variance where the path leaves
   the glass near the critical angle, whose transmission lobe is sharp);
-  each split ray goes on as a path while its hits stay inside near total
-  internal reflection, and from its first other hit on its continuations
-  are merged back into one path by a Russian roulette of probability
-  1 / INSIDE_SPLIT (INSIDE_SPLIT_MERGE: Arvo & Kirk 1990).
+  each split ray goes on as a path (INSIDE_SPLIT_MERGE: merging them back
+  by a Russian roulette was measured and is not the default).
   Their random numbers are hashes
   of the seed, the sample's key (render.py: pixel and sample) and the
   branches the path took (_mix, _uniform): the same whatever the order of
@@ -158,9 +156,13 @@ INSIDE_SPLIT_FRESNEL = 0.5
 # ray's first hit; MERGE_EXIT at its first hit that is not itself inside near
 # total internal reflection (_inside_reflection: while F(n.wo) >= 0.5 the
 # split ray goes on as a path, its next exit near the critical angle still
-# to come); MERGE_NEVER: each split ray goes on as a path.
+# to come); MERGE_NEVER: each split ray goes on as a path. Measured
+# (docs/MATERIALS.md, "Merging the split rays back"): either merge saves
+# part of the cost but brings the Beckmann pane's edge spikes partly back
+# (a lobe point of 0.45 at full weight further down the merged path) and
+# raises its error, so the split rays go on as paths.
 MERGE_NEVER, MERGE_FIRST, MERGE_EXIT = "never", "first", "exit"
-INSIDE_SPLIT_MERGE = MERGE_EXIT
+INSIDE_SPLIT_MERGE = MERGE_NEVER
 
 # Russian roulette on the glossy rays after a path's first glossy bounce:
 # such a ray goes on with probability p = min(1, w / GLOSSY_ROULETTE), w the

@@ -1,5 +1,6 @@
 """The inside split's rays merged back after their first hits
-(lightcuts_core/specular.py: INSIDE_SPLIT_MERGE, _merge_inside_split): the
+(lightcuts_core/specular.py: INSIDE_SPLIT_MERGE, _merge_inside_split; measured,
+not the default: docs/MATERIALS.md, "Merging the split rays back"): the
 rays continuing from a split ray's first hit go on with probability
 1 / INSIDE_SPLIT and carry INSIDE_SPLIT x their weight (Arvo & Kirk 1990's
 Russian roulette), so the expectation is that of every split ray going on
