@@ -141,9 +141,14 @@ MIN_THROUGHPUT = 1e-6
 # bottom edge (docs/MATERIALS.md, "Beckmann glass"; tools/bench/bench_pane_edge.py,
 # seeds 0-7, 32 Glossy Samples): the paths' total internal reflection off
 # the bottom face, then out through the back face near the critical angle;
-# the row's brightest pixel 2.03-3.06 with one ray, 1.56-1.78 with 8
-# (Cycles' row 1.63, its image 2.14), the row's mean as Cycles'.
-INSIDE_SPLIT = 8
+# the row's brightest pixel 2.03-3.06 with one ray, 1.56-1.78 with 8,
+# 1.58-2.10 with 4 (Cycles' row 1.63, its image 2.14; the spike bound
+# 1.10 x 2.14 = 2.36), the row's mean as Cycles'. The spike is one lobe
+# point's value, proportional to its path's weight: the largest 0.36-0.45
+# with one ray, 0.107-0.115 with 4 (1 / 4 of it), 0.052-0.059 with 8. 4
+# rays cost 0.66-0.68x the secondary points of 8 and 0.52-0.64x their CPU
+# (docs/MATERIALS.md, "Merging the split rays back", fewer rays).
+INSIDE_SPLIT = 4
 # (from which reflection lobe Fresnel at the macro normal, F(n.wo), on: the
 # reflection carries at least half the path; at IOR 1.5 from 41.5 deg inside
 # on, the critical angle 41.8 deg)

@@ -54,7 +54,8 @@ def test_the_split_rays_average_to_the_single_ray():
     ray's mean (the Russian roulette's, boost off) within 4 of their
     standard errors, GGX and Beckmann, weighted by a sharp function of the
     rays' directions (_per_row) or not; the split's per-hit spread of that
-    function is less than half the single ray's (8 stratified rays)."""
+    function is less than half the single ray's (INSIDE_SPLIT stratified
+    rays, 4)."""
     k = 4000
     for dist in (0, DIST_BECKMANN):
         one = _rays(k, np.ones(k, np.int8), None, dist)
