@@ -260,6 +260,29 @@ def test_node_group_with_an_unsupported_node_is_named_and_baked_as_a_whole(addon
     assert bake_key(group, group.outputs[0], mesh) != key
 
 
+def _two_planes(scene, mat, shared_mesh):
+    """Two 2 m planes of material mat: b a copy of a, with its own copy of
+    the mesh or (shared_mesh) the same mesh drawn twice (instanced)."""
+    bpy.ops.mesh.primitive_plane_add(size=2)
+    a = bpy.context.object
+    a.data.materials.append(mat)
+    b = a.copy()
+    if not shared_mesh:
+        b.data = a.data.copy()
+    scene.collection.objects.link(b)
+    return a, b
+
+
+def _camera_and_sun(scene):
+    """A camera 9 m above the origin looking down, and a sun."""
+    cam = bpy.data.objects.new("Cam", bpy.data.cameras.new("Cam"))
+    cam.location = (0, 0, 9)
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    scene.collection.objects.link(bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", 'SUN')))
+    bpy.context.view_layer.update()
+
+
 @pytest.mark.parametrize("shared_mesh", [False, True])
 def test_vector_transform_reads_each_instance_transform(empty_scene, shared_mesh):
     """Vector Transform's object space is each instance's own transform:
@@ -274,21 +297,10 @@ def test_vector_transform_reads_each_instance_transform(empty_scene, shared_mesh
     vt.vector_type, vt.convert_from, vt.convert_to = 'POINT', 'WORLD', 'OBJECT'
     nt.links.new(geo.outputs["Position"], vt.inputs["Vector"])
     nt.links.new(vt.outputs[0], bsdf.inputs["Color"])
-    bpy.ops.mesh.primitive_plane_add(size=2)
-    a = bpy.context.object
-    a.data.materials.append(mat)
-    b = a.copy()
-    if not shared_mesh:
-        b.data = a.data.copy()
-    scene.collection.objects.link(b)
+    a, b = _two_planes(scene, mat, shared_mesh)
     a.location, a.rotation_euler, a.scale = (1.0, 2.0, 0.5), (0.3, 0.0, 0.7), (1.0, 2.0, 0.5)
     b.location, b.rotation_euler, b.scale = (-3.0, 0.0, 1.0), (0.0, -0.4, 0.2), (0.7, 0.7, 1.5)
-    cam = bpy.data.objects.new("Cam", bpy.data.cameras.new("Cam"))
-    cam.location = (0, 0, 9)
-    scene.collection.objects.link(cam)
-    scene.camera = cam
-    scene.collection.objects.link(bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", 'SUN')))
-    bpy.context.view_layer.update()
+    _camera_and_sun(scene)
     result = export_scene(bpy.context.evaluated_depsgraph_get())
     lc = result.scene
     rows = lc.corner_attributes["object_matrix"]                       # (T,3,12)
@@ -332,22 +344,11 @@ def test_object_info_is_each_objects_own(empty_scene, shared_mesh):
     mat, nt, bsdf = _material("Info")
     info = nt.nodes.new('ShaderNodeObjectInfo')
     nt.links.new(info.outputs["Color"], bsdf.inputs["Color"])
-    bpy.ops.mesh.primitive_plane_add(size=2)
-    a = bpy.context.object
-    a.data.materials.append(mat)
-    b = a.copy()
-    if not shared_mesh:
-        b.data = a.data.copy()
-    scene.collection.objects.link(b)
+    a, b = _two_planes(scene, mat, shared_mesh)
     b.location.x = 3.0
     a.color, a.pass_index = (0.9, 0.2, 0.1, 0.5), 4
     b.color, b.pass_index = (0.1, 0.7, 0.3, 0.8), 9
-    cam = bpy.data.objects.new("Cam", bpy.data.cameras.new("Cam"))
-    cam.location = (0, 0, 9)
-    scene.collection.objects.link(cam)
-    scene.camera = cam
-    scene.collection.objects.link(bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", 'SUN')))
-    bpy.context.view_layer.update()
+    _camera_and_sun(scene)
     lc = export_scene(bpy.context.evaluated_depsgraph_get()).scene
     rows = lc.corner_attributes["object_info"]                          # (T,3,6)
     names = [lc.object_names[i] for i in lc.tri_object]

@@ -108,14 +108,11 @@ def test_tiles_finishing_in_another_order_give_the_same_image(scene, mode, tmp_p
     _assert_same(one, expected)
 
 
-def test_a_threads_spare_arrays_do_not_change_its_next_tile(scene):
-    """blockcuts keeps each thread's pool and parked arrays for its next
-    tile (a worker's, across renders too); their old contents never reach
-    a result: the same tile with the spares full of NaN, or of 1e3, gives
-    the result of fresh arrays bit for bit."""
-    from lightcuts_core import blockcuts
+def _block_cuts_setup_and_image_points(scene):
+    """(renderer, the worker's set-up of a block-cuts render in one thread,
+    the image's primary shading points at pixel centres, their (x, y) of
+    shape (N, 2)): a tile's inputs as render() makes them."""
     from lightcuts_core.camera import generate_rays
-    from lightcuts_core.raytrace import Tracer
     from lightcuts_core.refiners import create_refiner, refiner_name
     from lightcuts_core.render import shading_points
     renderer = Renderer(scene, threads=1)
@@ -125,10 +122,21 @@ def test_a_threads_spare_arrays_do_not_change_its_next_tile(scene):
     origin, direction = generate_rays(scene, xs + 0.5, ys + 0.5)
     hit, points = shading_points(scene, renderer.tri_normal_geo, origin, direction,
                                  renderer.tracer.intersect(origin, direction))
-    rows = np.flatnonzero((xs[hit] < 16) & (ys[hit] < 16))       # one 16x16 tile
-    task = workers.TileTask(points.take(rows), np.stack([xs[hit][rows], ys[hit][rows]], axis=1))
-    tile_setup = workers.WorkerSetup(setup.scene, setup.forest, None, None, renderer.offset_scale,
-                                     create_refiner(refiner_name(settings), settings))
+    refiner = create_refiner(refiner_name(settings), settings)   # (chosen by the render, not the worker)
+    tile_setup = workers.WorkerSetup(setup.scene, setup.forest, None, None, renderer.offset_scale, refiner)
+    return renderer, tile_setup, points, np.stack([xs[hit], ys[hit]], axis=1)
+
+
+def test_a_threads_spare_arrays_do_not_change_its_next_tile(scene):
+    """blockcuts keeps each thread's pool and parked arrays for its next
+    tile (a worker's, across renders too); their old contents never reach
+    a result: the same tile with the spares full of NaN, or of 1e3, gives
+    the result of fresh arrays bit for bit."""
+    from lightcuts_core import blockcuts
+    from lightcuts_core.raytrace import Tracer
+    renderer, tile_setup, points, xy = _block_cuts_setup_and_image_points(scene)
+    rows = np.flatnonzero((xy[:, 0] < 16) & (xy[:, 1] < 16))       # one 16x16 tile
+    task = workers.TileTask(points.take(rows), xy[rows])
     tracer = Tracer(scene.tri_vertices, threads=1)
     blockcuts.release_spares()
     expected = workers.shade_tile(tile_setup, tracer, task)
@@ -230,23 +238,11 @@ def test_worker_answers_setup_and_tiles_and_reports_a_failing_tile(scene):
     is answered with its traceback (the worker goes on), and after "drop"
     the worker holds no set-up."""
     from lightcuts_core.raytrace import Tracer
-    from lightcuts_core.refiners import create_refiner, refiner_name
-    renderer = Renderer(scene, threads=1)
-    setup = renderer.light_setup(RenderSettings())
-    settings = _settings("block_cuts", threads=1).validate()
     # all shading points of the image as one tile
-    from lightcuts_core.camera import generate_rays
-    from lightcuts_core.render import shading_points
-    ys, xs = np.divmod(np.arange(scene.width * scene.height), scene.width)
-    origin, direction = generate_rays(scene, xs + 0.5, ys + 0.5)
-    hit, points = shading_points(scene, renderer.tri_normal_geo, origin, direction,
-                                 renderer.tracer.intersect(origin, direction))
-    xy = np.stack([xs[hit], ys[hit]], axis=1)
+    renderer, tile_setup, points, xy = _block_cuts_setup_and_image_points(scene)
     bad_points = points.take(np.arange(3))
     bad_points.position = bad_points.position[:1]  # mismatched arrays: the tile raises
     inp = io.BytesIO()
-    refiner = create_refiner(refiner_name(settings), settings)   # (chosen by the render, not the worker)
-    tile_setup = workers.WorkerSetup(setup.scene, setup.forest, None, None, renderer.offset_scale, refiner)
     task, bad_task = workers.TileTask(points, xy), workers.TileTask(bad_points, xy[:3])
     for message in (("setup", tile_setup), ("tile", 0, task), ("tile", 1, bad_task),
                     ("setup", tile_setup),  # (a new tracer)
@@ -267,7 +263,7 @@ def test_worker_answers_setup_and_tiles_and_reports_a_failing_tile(scene):
     assert failed[1] == 1 and "Traceback" in failed[2]
     assert dropped[1] == 3 and "before any set-up" in dropped[2]  # (the set-up was dropped)
     expected = workers.shade_tile(tile_setup, Tracer(scene.tri_vertices, threads=1), task)
-    assert refiner.name == "block" and expected.block_size is not None
+    assert tile_setup.refiner.name == "block" and expected.block_size is not None
     for reply in (first, third):
         np.testing.assert_array_equal(reply[2].radiance, expected.radiance)
         np.testing.assert_array_equal(reply[2].cut_size, expected.cut_size)
