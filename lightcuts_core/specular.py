@@ -51,8 +51,8 @@ throughput beta, with the surface's coverage ``alpha``, into
   (_inside_reflection): INSIDE_SPLIT rays of weight 1 / INSIDE_SPLIT each
   (splitting: the same expectation, less variance where the path leaves
   the glass near the critical angle, whose transmission lobe is sharp);
-  each split ray goes on as a path (INSIDE_SPLIT_MERGE: merging them back
-  by a Russian roulette was measured and is not the default).
+  each split ray goes on as a path (merging them back by a Russian
+  roulette was measured and lost: docs/MATERIALS.md).
   Their random numbers are hashes
   of the seed, the sample's key (render.py: pixel and sample) and the
   branches the path took (_mix, _uniform): the same whatever the order of
@@ -153,21 +153,6 @@ INSIDE_SPLIT = 4
 # reflection carries at least half the path; at IOR 1.5 from 41.5 deg inside
 # on, the critical angle 41.8 deg)
 INSIDE_SPLIT_FRESNEL = 0.5
-# The split rays' continuations merged back into one path by a Russian
-# roulette (Arvo & Kirk 1990's splitting and roulette): each goes on with
-# probability p = 1 / INSIDE_SPLIT and carries 1 / p more (unbiased), so the
-# subtree below that hit costs about one path's rays and points, not
-# INSIDE_SPLIT paths' (_merge_inside_split). Where: MERGE_FIRST at each split
-# ray's first hit; MERGE_EXIT at its first hit that is not itself inside near
-# total internal reflection (_inside_reflection: while F(n.wo) >= 0.5 the
-# split ray goes on as a path, its next exit near the critical angle still
-# to come); MERGE_NEVER: each split ray goes on as a path. Measured
-# (docs/MATERIALS.md, "Merging the split rays back"): either merge saves
-# part of the cost but brings the Beckmann pane's edge spikes partly back
-# (a lobe point of 0.45 at full weight further down the merged path) and
-# raises its error, so the split rays go on as paths.
-MERGE_NEVER, MERGE_FIRST, MERGE_EXIT = "never", "first", "exit"
-INSIDE_SPLIT_MERGE = MERGE_NEVER
 
 # Russian roulette on the glossy rays after a path's first glossy bounce:
 # such a ray goes on with probability p = min(1, w / GLOSSY_ROULETTE), w the
@@ -418,8 +403,7 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
     kind = np.full(n_rays, AREA_CAMERA, np.int32)   # which rays see which area lights
     sees = np.ones(n_rays, bool)         # gathers what is represented as lights (not a glossy ray)
     # 0: the path has not split yet; 1: it took its N glossy (or rough
-    # refraction) rays; 2: and its INSIDE_SPLIT rays inside a dielectric;
-    # 3: beyond those rays' first hits (merged back: INSIDE_SPLIT_MERGE)
+    # refraction) rays; 2: and its INSIDE_SPLIT rays inside a dielectric
     split = np.zeros(n_rays, np.int8)
     # Cycles' min_ray_pdf of each ray's path (Filter Glossy: microfacet.py):
     # inf at the camera, the least pdf of its glossy rays since
@@ -573,11 +557,6 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
             break
         (rows, new_beta, new_org, new_dir, counters, new_shade, new_straight, new_kind, new_sees, new_split,
          new_path, new_pdf) = nxt
-        if INSIDE_SPLIT_MERGE != MERGE_NEVER:
-            parent = split[hit][rows]
-            if INSIDE_SPLIT_MERGE == MERGE_EXIT and boost is not None:
-                parent = np.where(boost[rows], np.int8(0), parent)   # (near TIR: goes on as a path)
-            _merge_inside_split(parent, new_beta, new_split, new_path)
         keep = luminance(new_beta) > MIN_THROUGHPUT
         sample = hs[rows][keep]
         beta = new_beta[keep]
@@ -780,22 +759,6 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
     # A ray beyond its limits gathers emission and background only, and ends
     # at its next surface (through transparent ones, up to their limit).
     return rows, w, org, dirs, counters, within, is_straight, ray_kind, ray_sees, ray_split, ray_path, ray_pdf
-
-
-def _merge_inside_split(parent_split, beta, split, path) -> None:
-    """The continued rays of the inside split's rays' first hits (parent_split
-    (R,) int8 == 2), in place: kept with probability p = 1 / INSIDE_SPLIT
-    (u = _uniform(path, 6) of each ray's own path id, independent per ray),
-    beta (R,3) x 1 / p where kept, 0 where not (the caller drops rays of no
-    throughput); their split level (R,) int8 becomes 3 (merged: no split
-    again). E[beta'] = p x beta / p = beta (INSIDE_SPLIT_MERGE)."""
-    fresh = np.flatnonzero(parent_split == 2)
-    if fresh.size == 0 or INSIDE_SPLIT <= 1:
-        return
-    p = 1.0 / INSIDE_SPLIT
-    kept = _uniform(path[fresh], 6) < p
-    beta[fresh] *= np.where(kept, 1.0 / p, 0.0)[:, None]     # beta / p, or 0
-    split[fresh] = 3
 
 
 def _inside_reflection(points: ShadingPoints, surf: SurfaceSample, entering) -> np.ndarray | None:

@@ -5,7 +5,7 @@ Samples of tests/addon/test_specular_cycles.py unless --glossy-samples),
 exported once, their pane's bottom-edge row (ROW) rendered by the core at
 each seed, against tests/data/cycles_spec_<kind>.exr.
 
-    .venv/bin/python tools/bench/bench_pane_edge.py KIND [--seeds 0 1 2] [--glossy-samples N] [--inside-split 8:never]
+    .venv/bin/python tools/bench/bench_pane_edge.py KIND [--seeds 0 1 2] [--glossy-samples N] [--inside-split 8]
 
 Prints per seed the row's brightest pixel and mean against Cycles', and
 where the brightest pixel's light comes from: the emission its paths see
@@ -13,8 +13,7 @@ where the brightest pixel's light comes from: the emission its paths see
 transmission lobes, the other points), each shaded exactly
 (reference.reference_shade), and the path weight of its brightest lobe
 point (its rho_s: the glass's colour x the path's throughput).
---inside-split N[:never|:first|:exit]: specular.INSIDE_SPLIT = N, and
-where the split rays are merged back (specular.INSIDE_SPLIT_MERGE).
+--inside-split N: specular.INSIDE_SPLIT = N.
 """
 
 from __future__ import annotations
@@ -37,7 +36,7 @@ def main(argv=None):
     ap.add_argument("kind", choices=("beckmann_glass_pane", "rough_glass_pane"))
     ap.add_argument("--seeds", type=int, nargs="*", default=[0, 1, 2, 3])
     ap.add_argument("--glossy-samples", type=int, default=None)
-    ap.add_argument("--inside-split", default=None, help="N or N:never|first|exit (the module's by default)")
+    ap.add_argument("--inside-split", type=int, default=None, help="specular.INSIDE_SPLIT (the module's by default)")
     args = ap.parse_args(argv)
     import bpy  # noqa: F401
     import numpy as np
@@ -52,10 +51,7 @@ def main(argv=None):
     from lightcuts_core.reference import reference_shade
 
     if args.inside_split:
-        n, _, how = args.inside_split.partition(":")
-        S.INSIDE_SPLIT = int(n)
-        if how:
-            S.INSIDE_SPLIT_MERGE = how
+        S.INSIDE_SPLIT = args.inside_split
     scene = specular_scenes.build_scene(args.kind)
     scene.render.engine = "LIGHTCUTS"
     props = scene.lightcuts
@@ -92,7 +88,7 @@ def main(argv=None):
         # (a lobe point's rho_s: the glass's colour x its path's throughput)
         brightest_weight = (float(pts.specular[lobe][np.argmax(lum[lobe])].max()) if lobe.any() else 0.0)
         print(f"{args.kind} seed {seed}, {settings.glossy_samples} Glossy Samples, inside split "
-              f"{S.INSIDE_SPLIT} (merged: {S.INSIDE_SPLIT_MERGE}): row {ROW} brightest "
+              f"{S.INSIDE_SPLIT}: row {ROW} brightest "
               f"{y.max():.3f} / Cycles {yr[ROW].max():.3f} (image {yr.max():.3f}), mean {y.mean():.3f} / "
               f"{yr[ROW].mean():.3f}; its brightest pixel x = {x}: emission seen "
               f"{float(paths.emission[s] @ t.LUMINANCE):.3f}, transmission lobes {lum[lobe].sum():.3f} "

@@ -10,16 +10,12 @@ the glass as the engine rendered it before rough transmission).
 Prints, per scene, the mean relative luminance error, its bias, the
 brightest pixel against Cycles' and the largest 4x4 block's error.
 
-    .venv/bin/python tools/bench/bench_rough_glass.py [KIND ...] --inside-split 1 8:never 8:exit [--seeds 0 1 2] [--every 2]
+    .venv/bin/python tools/bench/bench_rough_glass.py [KIND ...] --inside-split 1 4 8 [--seeds 0 1 2] [--every 2]
 
 renders each scene (exported once) by the core at each seed with each
 value of lightcuts_core.specular.INSIDE_SPLIT (the glossy rays of a later
 bounce inside a rough dielectric near total internal reflection; 1: one,
-as the other later bounces; N:never each split ray goes on as a path,
-N:first its continuations merged back by the roulette at its first hit,
-N:exit at its first hit not near total internal reflection,
-specular.INSIDE_SPLIT_MERGE; N alone: the module's default), the values
-interleaved per seed, and prints
+as the other later bounces), the values interleaved per seed, and prints
 per value and seed the same figures, the panes' bottom-edge row's
 brightest pixel (EDGE_ROW), the cost (secondary shading points, specular
 rays, the hits whose glossy rays were split inside) and the render's wall
@@ -60,7 +56,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("kinds", nargs="*", default=list(KINDS))
     ap.add_argument("--smooth", action="store_true", help="render the glass with roughness 0")
-    ap.add_argument("--inside-split", nargs="+", default=None,
+    ap.add_argument("--inside-split", type=int, nargs="+", default=None,
                     help="compare these values of specular.INSIDE_SPLIT (core renders, interleaved)")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0])
     ap.add_argument("--every", type=int, default=1, help="--inside-split: every K-th row and column only")
@@ -116,14 +112,7 @@ def compare_inside_split(kinds, values, seeds, every=1):
     from lightcuts_addon import engine
     from lightcuts_addon.export.scene import export_scene
     from lightcuts_core import render as R, specular as S
-    saved = S.INSIDE_SPLIT, S.INSIDE_SPLIT_MERGE
-
-    def variant(v):     # "N" or "N:never|first|exit" -> (INSIDE_SPLIT, INSIDE_SPLIT_MERGE)
-        n, _, how = str(v).partition(":")
-        if how not in ("", S.MERGE_NEVER, S.MERGE_FIRST, S.MERGE_EXIT):
-            raise SystemExit(f"--inside-split {v}: N or N:never, N:first, N:exit")
-        return int(n), how or saved[1]
-    variant_of = {v: variant(v) for v in values}
+    saved = S.INSIDE_SPLIT
     split_hits = [0]
     glossy_rays = S._glossy_rays
 
@@ -153,7 +142,7 @@ def compare_inside_split(kinds, values, seeds, every=1):
         best_cpu = dict(best)
         for seed in seeds:
             for v in values:    # (interleaved: one render of each value per seed)
-                S.INSIDE_SPLIT, S.INSIDE_SPLIT_MERGE = variant_of[v]
+                S.INSIDE_SPLIT = v
                 split_hits[0] = 0
                 try:
                     t0, c0 = time.perf_counter(), time.process_time()
@@ -163,7 +152,7 @@ def compare_inside_split(kinds, values, seeds, every=1):
                     cpu = time.process_time() - c0 + float(res.stats.worker_cpu_seconds or 0.0)
                     img = res.radiance[first::every, first::every, :3].astype(np.float64)
                 finally:
-                    S.INSIDE_SPLIT, S.INSIDE_SPLIT_MERGE = saved
+                    S.INSIDE_SPLIT = saved
                 best[v] = min(best[v], dt)
                 best_cpu[v] = min(best_cpu[v], cpu)
                 s = check_units.compare(img, ref)
