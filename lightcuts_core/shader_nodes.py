@@ -43,6 +43,7 @@ import numpy as np
 from . import blackbody as _blackbody
 from . import hash as _hash
 from . import microfacet
+from . import noise as _noise
 from . import textures as _textures
 from .shading import LUMINANCE
 MAX_EXPONENT = 10000.0
@@ -1484,6 +1485,22 @@ def _tex_white_noise(ctx, args, p):
     keys = {1: (w,), 2: (v[:, 0], v[:, 1]), 3: (v[:, 0], v[:, 1], v[:, 2]),
             4: (v[:, 0], v[:, 1], v[:, 2], w)}[int(p["dimensions"])]
     return _hash.hash_float_to_float3(*keys), _hash.hash_float_to_float(*keys)
+
+
+@_op("tex_noise", 2)
+def _tex_noise(ctx, args, p):
+    """Noise Texture (svm_node_tex_noise, lightcuts_core.noise: Cycles'
+    Perlin noise and fractals in float32): args vector, w, scale, detail,
+    roughness, lacunarity, offset, gain, distortion; params dimensions 1-4,
+    type (noise.TYPES), normalize, color (whether the Color output is read).
+    Outputs Fac (P,), Color (P,3) (zeros when not read)."""
+    n = ctx.n
+    settings = [_f(a, n) for a in args[1:]]
+    fac, colour = _noise.tex_noise(_v(args[0], n), *settings, int(p["dimensions"]), p.get("type", _noise.FBM),
+                                   bool(p.get("normalize", True)), bool(p.get("color", True)))
+    if colour is None:
+        colour = np.zeros((n, 3), np.float32)
+    return fac, colour
 
 
 @_op("blackbody", 1)

@@ -14,7 +14,8 @@ nodes (vectorised in the core, Cycles' semantics):
   name), Geometry (Position, Normal, True Normal, Incoming), Value, RGB;
 - textures: Image Texture (flat projection; Linear/Closest; Repeat,
   Extend, Clip, Mirror; sRGB / Non-Color / linear; UDIM tiles read from
-  their files or packed data, TextureTable.tiles), Checker, Gradient;
+  their files or packed data, TextureTable.tiles), Checker, Gradient,
+  White Noise, Noise (lightcuts_core.noise: every dimension and type);
 - converters and colour: Mapping, Math, Vector Math, Mix (float, vector,
   colour with every blend mode), Color Ramp, RGB Curves, Float Curve, Vector Curves,
   Separate/Combine XYZ and Color (RGB, HSV, HSL), RGB to BW, Invert, Hue/Saturation/Value,
@@ -682,6 +683,29 @@ class ProgramBuilder:
         reg = self.emit("tex_gradient", [self.vector_or(node, "Vector", "generated")],
                         {"type": node.gradient_type}, varying=True)
         return reg if name == "Color" else reg + 1
+
+    def _n_ShaderNodeTexNoise(self, node, sock, name, feeds):
+        # Cycles svm_node_tex_noise (lightcuts_core.noise): the Vector
+        # (Generated when unlinked) and W times Scale, the fractal of
+        # noise_type over Detail octaves; the Color output's two extra
+        # fractals only when it is linked
+        dims = {"1D": 1, "2D": 2, "3D": 3, "4D": 4}[node.noise_dimensions]
+        vector = self.vector_or(node, "Vector", "generated") if dims > 1 else [0.0, 0.0, 0.0]
+        args = [vector] + [self._enabled_input(node, key, default) for key, default in (
+            ("W", 0.0), ("Scale", 5.0), ("Detail", 2.0), ("Roughness", 0.5), ("Lacunarity", 2.0),
+            ("Offset", 0.0), ("Gain", 1.0), ("Distortion", 0.0))]
+        colour = node.outputs.get("Color")
+        reg = self.emit("tex_noise", args, {"dimensions": dims, "type": node.noise_type,
+                                            "normalize": bool(node.normalize),
+                                            "color": bool(colour is not None and colour.is_linked)})
+        return reg + 1 if name == "Color" else reg
+
+    def _enabled_input(self, node, key, default):
+        """A float input's argument, or [default] where the node's settings
+        disable the socket (Blender 5.0 finds no disabled socket by name;
+        Cycles does not read it)."""
+        value = self.input(node, key, 'float')
+        return [float(default)] if value is None else value
 
     def _n_ShaderNodeTexWhiteNoise(self, node, sock, name, feeds):
         # Cycles svm_node_tex_white_noise: Cycles' hashes of the Vector (its

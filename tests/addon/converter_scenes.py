@@ -98,6 +98,12 @@ one variant per plane:
 - ``window``: Texture Coordinate's Window (the camera's projection of the
   hit, [0, 1] over the frame) as a colour (plane 0) and through Math (the
   fraction of 5 x, plane 1), on bent, tilted planes;
+- ``noise_texture``: the Noise Texture evaluated per hit (lightcuts_core.noise).
+  Plane 0 has no UV map: a 3D fBM Color on the default (Generated)
+  coordinates (fractional Detail, Distortion) mixed towards orange by the
+  Fac of a 2D Ridged Multifractal on Object coordinates; plane 1 (UVs): a
+  4D fBM Color on the UVs through Mapping (W 0.37) mixed towards blue by
+  a 3D Hetero Terrain's Fac (through Mix's clamped factor);
 - ``group``: one node group (Hue/Saturation and Math inside, a colour and
   a float input) used twice per material with different inputs, and a
   nested group.
@@ -113,7 +119,7 @@ import numpy as np
 import texture_scenes as ts
 
 # the kinds test_converters_cycles renders (and make_converter_refs.py makes)
-KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody", "tangent", "window")
+KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody", "tangent", "window", "noise_texture")
 BENT = ("normal_coords", "normal_node", "vector_transform", "camera_nodes", "fresnel", "backface", "tangent", "window")   # the kinds on bent, tilted, smooth planes
 SAMPLES = 64   # Cycles samples per reference (pixel-centre sampling, suns: no noise but the AA filter's)
 
@@ -187,6 +193,8 @@ def _planes(scene, kind, colour_of):
             ob.scale = (1.0, 0.8, 1.3)
         if kind in ("vector_transform", "tangent"):
             ob.scale = (0.9, 0.75, 0.6)        # (normals: by the inverse transpose)
+        if kind == "noise_texture" and k == 0:
+            ob.data.uv_layers.remove(ob.data.uv_layers[0])     # (no UV map: nothing to bake over)
         if kind == "uv_maps":
             # a second UV map, "Decals": the first rotated by 90 degrees and scaled 1.5
             uv = ob.data.uv_layers["UVMap"].uv
@@ -891,6 +899,37 @@ def _noise_blackbody(nt, k):
     return _mix_node(nt, "RGBA", "MIX", 0.3, tint, _rgb(nt, value, value, value))
 
 
+def _noise_node(nt, dims, kind, vector=None, **inputs):
+    """A Noise Texture of noise_dimensions dims and noise_type kind, its
+    Vector from the socket vector (None: unlinked), inputs by name."""
+    node = nt.nodes.new("ShaderNodeTexNoise")
+    node.noise_dimensions = dims
+    node.noise_type = kind
+    sockets = {s.name: s for s in node.inputs}       # (Blender 5.0 finds no disabled socket by name)
+    if vector is not None:
+        nt.links.new(vector, sockets["Vector"])
+    for key, value in inputs.items():
+        sockets[key].default_value = value
+    return node
+
+
+def _noise_texture(nt, k):
+    coords = nt.nodes.new("ShaderNodeTexCoord")
+    if k == 0:
+        colour = _noise_node(nt, "3D", "FBM", Scale=4.0, Detail=3.5, Roughness=0.55, Distortion=0.4)
+        fac = _noise_node(nt, "2D", "RIDGED_MULTIFRACTAL", coords.outputs["Object"], Scale=1.5, Detail=2.0,
+                          Offset=1.0, Gain=2.0)
+        return _mix_node(nt, "RGBA", "MIX", fac.outputs[0], colour.outputs["Color"], (0.9, 0.5, 0.2, 1.0))
+    mapping = nt.nodes.new("ShaderNodeMapping")
+    mapping.inputs["Scale"].default_value = (3.0, 2.0, 1.0)
+    mapping.inputs["Rotation"].default_value = (0.0, 0.0, math.radians(15))
+    nt.links.new(coords.outputs["UV"], mapping.inputs["Vector"])
+    colour = _noise_node(nt, "4D", "FBM", mapping.outputs["Vector"], W=0.37, Scale=1.3, Detail=2.7,
+                         Lacunarity=2.3)
+    fac = _noise_node(nt, "3D", "HETERO_TERRAIN", mapping.outputs["Vector"], Scale=0.8, Detail=1.5, Offset=0.2)
+    return _mix_node(nt, "RGBA", "MIX", fac.outputs[0], colour.outputs["Color"], (0.2, 0.4, 0.9, 1.0))
+
+
 def _tangent(nt, k):
     """Two Tangent nodes, 0.5 + 0.4 T each, mixed 60:40 into the colour."""
     def tangent(direction, axis="Z"):
@@ -1002,7 +1041,8 @@ CHAINS = {"hue_sat": _hue_sat, "math": _math_chain, "vector_math": _vector_math,
           "map_range_smooth": _map_range_smooth, "map_range_vector": _map_range_vector,
           "clamp_range": _clamp_range, "vector_rotate": _vector_rotate, "normal_node": _normal_node,
           "vector_transform": _vector_transform, "camera_nodes": _camera_nodes, "fresnel": _fresnel,
-          "normal_map_spaces": _normal_map_spaces, "object_info": _object_info, "backface": _backface, "noise_blackbody": _noise_blackbody, "tangent": _tangent, "window": _window}
+          "normal_map_spaces": _normal_map_spaces, "object_info": _object_info, "backface": _backface, "noise_blackbody": _noise_blackbody, "tangent": _tangent, "window": _window,
+          "noise_texture": _noise_texture}
 
 
 def build_scene(kind: str):

@@ -152,12 +152,18 @@ def test_emission_is_recorded(addon):
 
 
 def test_textured_roughness_warns(addon):
+    """A roughness from a texture the core does not evaluate (Gabor) is
+    named; one from a Noise Texture is evaluated per hit (no warning)."""
     from lightcuts_addon.export.materials import convert_material
     mat, node = principled("Rough")
-    noise = mat.node_tree.nodes.new('ShaderNodeTexNoise')
-    mat.node_tree.links.new(noise.outputs["Fac"], node.inputs["Roughness"])
+    gabor = mat.node_tree.nodes.new('ShaderNodeTexGabor')
+    mat.node_tree.links.new(gabor.outputs["Value"], node.inputs["Roughness"])
     info, warnings = convert_material(mat)
     assert any("'Rough'" in w and "Roughness" in w for w in warnings), warnings
+    mat, node = principled("NoisyRough")
+    noise = mat.node_tree.nodes.new('ShaderNodeTexNoise')
+    mat.node_tree.links.new(noise.outputs["Fac"], node.inputs["Roughness"])
+    assert convert_material(mat)[1] == []
 
 
 def test_transparent_alpha_warns_and_renders_opaque(addon):

@@ -18,7 +18,9 @@ suns (angle 0) so that direct light is exact in both renderers:
 - ``normal_map``: a wall with a tangent-space normal-map image (ridges,
   Non-Color) under a grazing sun;
 - ``bump``: the same wall with a Bump node on a smooth height image;
-- ``noise``: a floor whose colour is a Noise Texture (not evaluated
+- ``noise``: a floor whose colour is a Noise Texture (evaluated per hit,
+  lightcuts_core.noise);
+- ``gabor``: a floor whose grey colour is a Gabor Texture (not evaluated
   natively: baked through Cycles by the add-on);
 - ``default``: a material-less cube on a material-less floor under a
   uniform world and a 5 degree sun (Blender's default surface).
@@ -40,7 +42,7 @@ from tools.bench.cycles_reference import cycles_settings as _cycles_settings
 from tools.bench.cycles_reference import diffuse_material
 
 KINDS = ("checker_srgb", "checker_linear", "mapping", "color_attr", "ramp", "normal_map", "bump",
-         "noise", "default", "udim")
+         "noise", "default", "udim", "gabor")
 WIDTH, HEIGHT = 64, 48
 # Cycles samples per kind for the references (pixel-centre sampling: only
 # the world light of "default" is noisy)
@@ -336,6 +338,20 @@ def build_noise():
     return scene
 
 
+def build_gabor():
+    """A Gabor Texture (not evaluated natively: baked through Cycles) as
+    the plane's grey Color."""
+    scene = _scene()
+    ob = _grid("Plane", 1, 1, 5.0, 4.0)
+    mat, nt, bsdf = _node_material("Gabor")
+    gabor = nt.nodes.new("ShaderNodeTexGabor")
+    gabor.inputs["Scale"].default_value = 3.0
+    nt.links.new(gabor.outputs["Value"], bsdf.inputs["Color"])
+    ob.data.materials.append(mat)
+    _floor_view(scene)
+    return scene
+
+
 def build_default():
     scene = _scene(world_strength=1.0, world_colour=(0.5, 0.6, 0.7))
     bpy.ops.mesh.primitive_cube_add(size=1.6, location=(0.0, 0.3, 0.8))
@@ -395,6 +411,7 @@ BUILDERS = {
     "normal_map": build_normal_map,
     "bump": build_bump,
     "noise": build_noise,
+    "gabor": build_gabor,
     "default": build_default,
     "udim": build_udim,
 }

@@ -1,0 +1,145 @@
+"""Cycles' own values of its procedural textures at points (run once).
+
+    .venv/bin/python tests/data/make_noise_refs.py
+
+One Cycles render (bpy 5.0.1, CPU, 1 sample, 40 x 40 pixels, orthographic)
+of a tilted plane whose material writes, per pixel, the hit's Geometry
+Position into the shader AOV "P" and each texture case of CASES (a node
+fed by that position, W = one of its coordinates) into a Color AOV of its
+own. Saved as tests/data/cycles_noise_points.npz: "P" (N, 3) and one
+(N, 3) array per case (a Noise Texture's Color output: its Fac is the red
+channel), with the cases' settings as JSON ("cases"); tests/core/test_noise.py
+evaluates lightcuts_core.noise at the same positions.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import tempfile
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path[:0] = [os.path.join(HERE, "..", "..")]
+
+import bpy  # noqa: E402
+
+RES = 40
+# name -> Noise Texture settings (inputs by name; "w": the Position's axis feeding W)
+NOISE_CASES = {
+    "fbm_1d": dict(dims="1D", type="FBM", w=1, Scale=3.1, Detail=2.5, Roughness=0.6, Lacunarity=2.2),
+    "fbm_2d": dict(dims="2D", type="FBM", Scale=2.3, Detail=3.0, Roughness=0.5, Lacunarity=2.0),
+    "fbm_3d": dict(dims="3D", type="FBM", Scale=4.2, Detail=2.3, Roughness=0.55, Lacunarity=1.9),
+    "fbm_4d": dict(dims="4D", type="FBM", w=0, Scale=2.7, Detail=1.6, Roughness=0.45, Lacunarity=2.4),
+    "fbm_3d_raw": dict(dims="3D", type="FBM", normalize=False, Scale=3.3, Detail=4.7, Roughness=0.7,
+                       Lacunarity=2.1),
+    "fbm_3d_detail0": dict(dims="3D", type="FBM", Scale=5.0, Detail=0.0),
+    "fbm_3d_distorted": dict(dims="3D", type="FBM", Scale=2.9, Detail=1.5, Distortion=0.8),
+    "fbm_2d_distorted": dict(dims="2D", type="FBM", Scale=2.1, Detail=2.0, Distortion=1.7),
+    "fbm_1d_distorted": dict(dims="1D", type="FBM", w=2, Scale=3.0, Detail=1.0, Distortion=0.6),
+    "fbm_4d_distorted": dict(dims="4D", type="FBM", w=1, Scale=1.8, Detail=2.2, Distortion=0.9),
+    "multifractal_3d": dict(dims="3D", type="MULTIFRACTAL", Scale=3.5, Detail=3.4, Roughness=0.6,
+                            Lacunarity=2.0),
+    "multifractal_2d": dict(dims="2D", type="MULTIFRACTAL", Scale=2.5, Detail=2.0, Roughness=0.8),
+    "hybrid_3d": dict(dims="3D", type="HYBRID_MULTIFRACTAL", Scale=3.0, Detail=4.5, Roughness=0.6,
+                      Offset=0.8, Gain=1.4),
+    "hybrid_4d": dict(dims="4D", type="HYBRID_MULTIFRACTAL", w=2, Scale=2.0, Detail=3.2, Offset=0.3,
+                      Gain=2.5),
+    "ridged_3d": dict(dims="3D", type="RIDGED_MULTIFRACTAL", Scale=2.6, Detail=3.7, Roughness=0.5,
+                      Offset=1.0, Gain=2.0),
+    "ridged_1d": dict(dims="1D", type="RIDGED_MULTIFRACTAL", w=0, Scale=4.0, Detail=2.0, Offset=0.9,
+                      Gain=1.5),
+    "hetero_3d": dict(dims="3D", type="HETERO_TERRAIN", Scale=2.2, Detail=3.5, Roughness=0.5,
+                      Offset=0.7, Lacunarity=2.3),
+    "hetero_2d": dict(dims="2D", type="HETERO_TERRAIN", Scale=3.4, Detail=2.8, Offset=0.4),
+}
+
+
+def build():
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    bpy.ops.mesh.primitive_plane_add(size=6.0, location=(0.3, -0.2, 0.5),
+                                     rotation=(math.radians(28), math.radians(-17), math.radians(11)))
+    plane = bpy.context.object
+    mat = bpy.data.materials.new("Cases")
+    mat.use_nodes = True
+    nt = mat.node_tree
+    nt.nodes.clear()
+    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    black = nt.nodes.new("ShaderNodeEmission")
+    black.inputs["Strength"].default_value = 0.0
+    nt.links.new(black.outputs[0], out.inputs["Surface"])
+    geo = nt.nodes.new("ShaderNodeNewGeometry")
+    sep = nt.nodes.new("ShaderNodeSeparateXYZ")
+    nt.links.new(geo.outputs["Position"], sep.inputs[0])
+    layer = scene.view_layers[0]
+
+    def aov(name, socket):
+        layer.aovs.add()
+        layer.aovs[-1].name = name
+        layer.aovs[-1].type = "COLOR"
+        node = nt.nodes.new("ShaderNodeOutputAOV")
+        node.aov_name = name
+        nt.links.new(socket, node.inputs["Color"])
+
+    aov("P", geo.outputs["Position"])
+    for name, case in NOISE_CASES.items():
+        node = nt.nodes.new("ShaderNodeTexNoise")
+        node.noise_dimensions = case["dims"]
+        node.noise_type = case["type"]
+        node.normalize = case.get("normalize", True)
+        sockets = {s.name: s for s in node.inputs}     # (Blender 5.0 finds no disabled socket by name)
+        if case["dims"] != "1D":
+            nt.links.new(geo.outputs["Position"], sockets["Vector"])
+        if "w" in case:
+            nt.links.new(sep.outputs[case["w"]], sockets["W"])
+        for key, value in case.items():
+            if key[0].isupper():
+                sockets[key].default_value = value
+        aov(name, node.outputs["Color"])
+    plane.data.materials.append(mat)
+    cam = bpy.data.cameras.new("Cam")
+    cam.type = "ORTHO"
+    cam.ortho_scale = 2.5
+    cam_ob = bpy.data.objects.new("Cam", cam)
+    scene.collection.objects.link(cam_ob)
+    cam_ob.location = (0.3, -0.2, 5.0)
+    scene.camera = cam_ob
+    scene.render.engine = "CYCLES"
+    scene.cycles.device = "CPU"
+    scene.cycles.samples = 1
+    scene.cycles.use_denoising = False
+    scene.cycles.use_adaptive_sampling = False
+    scene.render.resolution_x = scene.render.resolution_y = RES
+    scene.render.resolution_percentage = 100
+    scene.render.image_settings.media_type = "MULTI_LAYER_IMAGE"
+    scene.render.image_settings.file_format = "OPEN_EXR_MULTILAYER"
+    scene.render.image_settings.color_depth = "32"
+    scene.view_settings.view_transform = "Standard"
+    return scene
+
+
+def main():
+    from lightcuts_core.output import read_exr
+    scene = build()
+    with tempfile.TemporaryDirectory() as tmp:
+        scene.render.filepath = os.path.join(tmp, "cases.exr")
+        bpy.ops.render.render(write_still=True)
+        planes = read_exr(scene.render.filepath)
+    arrays = {}
+    for name in ["P", *NOISE_CASES]:
+        chans = [next(v for k, v in planes.items() if k.endswith(f"{name}.{c}")) for c in "RGB"]
+        arrays[name] = np.stack(chans, axis=-1).reshape(-1, 3).astype(np.float32)
+    arrays["cases"] = np.array(json.dumps(NOISE_CASES))
+    target = os.path.join(HERE, "cycles_noise_points.npz")
+    tmp_target = target + ".tmp.npz"
+    np.savez_compressed(tmp_target, **arrays)
+    os.replace(tmp_target, target)
+    print(f"wrote {target}: {len(NOISE_CASES)} cases x {arrays['P'].shape[0]} points")
+
+
+if __name__ == "__main__":
+    main()
