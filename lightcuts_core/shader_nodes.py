@@ -44,6 +44,7 @@ from . import blackbody as _blackbody
 from . import hash as _hash
 from . import microfacet
 from . import noise as _noise
+from . import voronoi as _voronoi
 from . import textures as _textures
 from .shading import LUMINANCE
 MAX_EXPONENT = 10000.0
@@ -1501,6 +1502,20 @@ def _tex_noise(ctx, args, p):
     if colour is None:
         colour = np.zeros((n, 3), np.float32)
     return fac, colour
+
+
+@_op("tex_voronoi", 5)
+def _tex_voronoi(ctx, args, p):
+    """Voronoi Texture (svm_node_tex_voronoi, lightcuts_core.voronoi: Cycles'
+    cells, hashes and fractal octaves in float32): args vector, w, scale,
+    detail, roughness, lacunarity, smoothness, exponent, randomness; params
+    dimensions 1-4, feature (voronoi.FEATURES), metric (voronoi.METRICS),
+    normalize. Outputs Distance (P,), Color (P,3), Position (P,3), W (P,),
+    Radius (P,)."""
+    n = ctx.n
+    return _voronoi.tex_voronoi(_v(args[0], n), *[_f(a, n) for a in args[1:]], int(p["dimensions"]),
+                                p.get("feature", _voronoi.F1), p.get("metric", _voronoi.EUCLIDEAN),
+                                bool(p.get("normalize", False)))
 
 
 @_op("blackbody", 1)

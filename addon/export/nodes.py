@@ -15,7 +15,8 @@ nodes (vectorised in the core, Cycles' semantics):
 - textures: Image Texture (flat projection; Linear/Closest; Repeat,
   Extend, Clip, Mirror; sRGB / Non-Color / linear; UDIM tiles read from
   their files or packed data, TextureTable.tiles), Checker, Gradient,
-  White Noise, Noise (lightcuts_core.noise: every dimension and type);
+  White Noise, Noise (lightcuts_core.noise: every dimension and type),
+  Voronoi (lightcuts_core.voronoi: every feature, metric and dimension);
 - converters and colour: Mapping, Math, Vector Math, Mix (float, vector,
   colour with every blend mode), Color Ramp, RGB Curves, Float Curve, Vector Curves,
   Separate/Combine XYZ and Color (RGB, HSV, HSL), RGB to BW, Invert, Hue/Saturation/Value,
@@ -699,6 +700,19 @@ class ProgramBuilder:
                                             "normalize": bool(node.normalize),
                                             "color": bool(colour is not None and colour.is_linked)})
         return reg + 1 if name == "Color" else reg
+
+    def _n_ShaderNodeTexVoronoi(self, node, sock, name, feeds):
+        # Cycles svm_node_tex_voronoi (lightcuts_core.voronoi): the Vector
+        # (Generated when unlinked) and W times Scale; feature, metric,
+        # fractal Detail and Normalize as the node has them
+        dims = {"1D": 1, "2D": 2, "3D": 3, "4D": 4}[node.voronoi_dimensions]
+        vector = self.vector_or(node, "Vector", "generated") if dims > 1 else [0.0, 0.0, 0.0]
+        args = [vector] + [self._enabled_input(node, key, default) for key, default in (
+            ("W", 0.0), ("Scale", 5.0), ("Detail", 0.0), ("Roughness", 0.5), ("Lacunarity", 2.0),
+            ("Smoothness", 1.0), ("Exponent", 0.5), ("Randomness", 1.0))]
+        reg = self.emit("tex_voronoi", args, {"dimensions": dims, "feature": node.feature, "metric": node.distance,
+                                              "normalize": bool(node.normalize)})
+        return reg + {"Distance": 0, "Color": 1, "Position": 2, "W": 3, "Radius": 4}[name]
 
     def _enabled_input(self, node, key, default):
         """A float input's argument, or [default] where the node's settings

@@ -104,6 +104,12 @@ one variant per plane:
   Fac of a 2D Ridged Multifractal on Object coordinates; plane 1 (UVs): a
   4D fBM Color on the UVs through Mapping (W 0.37) mixed towards blue by
   a 3D Hetero Terrain's Fac (through Mix's clamped factor);
+- ``voronoi_texture``: the Voronoi Texture evaluated per hit
+  (lightcuts_core.voronoi). Plane 0 has no UV map: a 3D F1 Color on the
+  default (Generated) coordinates, darkened towards the cells' edges by a
+  2D Distance to Edge on Object coordinates; plane 1 (UVs through
+  Mapping): a 2D Smooth F1 Manhattan Color (fractal Detail 1.5,
+  Normalize) times a 4D F2 Minkowski Distance (W 0.6, Normalize);
 - ``group``: one node group (Hue/Saturation and Math inside, a colour and
   a float input) used twice per material with different inputs, and a
   nested group.
@@ -119,7 +125,7 @@ import numpy as np
 import texture_scenes as ts
 
 # the kinds test_converters_cycles renders (and make_converter_refs.py makes)
-KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody", "tangent", "window", "noise_texture")
+KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody", "tangent", "window", "noise_texture", "voronoi_texture")
 BENT = ("normal_coords", "normal_node", "vector_transform", "camera_nodes", "fresnel", "backface", "tangent", "window")   # the kinds on bent, tilted, smooth planes
 SAMPLES = 64   # Cycles samples per reference (pixel-centre sampling, suns: no noise but the AA filter's)
 
@@ -193,7 +199,7 @@ def _planes(scene, kind, colour_of):
             ob.scale = (1.0, 0.8, 1.3)
         if kind in ("vector_transform", "tangent"):
             ob.scale = (0.9, 0.75, 0.6)        # (normals: by the inverse transpose)
-        if kind == "noise_texture" and k == 0:
+        if kind in ("noise_texture", "voronoi_texture") and k == 0:
             ob.data.uv_layers.remove(ob.data.uv_layers[0])     # (no UV map: nothing to bake over)
         if kind == "uv_maps":
             # a second UV map, "Decals": the first rotated by 90 degrees and scaled 1.5
@@ -930,6 +936,40 @@ def _noise_texture(nt, k):
     return _mix_node(nt, "RGBA", "MIX", fac.outputs[0], colour.outputs["Color"], (0.2, 0.4, 0.9, 1.0))
 
 
+def _voronoi_node(nt, dims, feature, vector=None, metric="EUCLIDEAN", normalize=False, **inputs):
+    """A Voronoi Texture of voronoi_dimensions dims, feature and metric, its
+    Vector from the socket vector (None: unlinked), inputs by name."""
+    node = nt.nodes.new("ShaderNodeTexVoronoi")
+    node.voronoi_dimensions = dims
+    node.feature = feature
+    node.distance = metric
+    node.normalize = normalize
+    sockets = {s.name: s for s in node.inputs}       # (Blender 5.0 finds no disabled socket by name)
+    if vector is not None:
+        nt.links.new(vector, sockets["Vector"])
+    for key, value in inputs.items():
+        sockets[key].default_value = value
+    return node
+
+
+def _voronoi_texture(nt, k):
+    coords = nt.nodes.new("ShaderNodeTexCoord")
+    if k == 0:
+        cells = _voronoi_node(nt, "3D", "F1", Scale=4.0)
+        edge = _voronoi_node(nt, "2D", "DISTANCE_TO_EDGE", coords.outputs["Object"], Scale=3.0)
+        fac = _math(nt, "MULTIPLY", edge.outputs["Distance"], 4.0)
+        return _mix_node(nt, "RGBA", "MIX", fac, (0.08, 0.08, 0.08, 1.0), cells.outputs["Color"])
+    mapping = nt.nodes.new("ShaderNodeMapping")
+    mapping.inputs["Scale"].default_value = (4.0, 3.0, 1.0)
+    mapping.inputs["Rotation"].default_value = (0.0, 0.0, math.radians(-12))
+    nt.links.new(coords.outputs["UV"], mapping.inputs["Vector"])
+    smooth = _voronoi_node(nt, "2D", "SMOOTH_F1", mapping.outputs["Vector"], metric="MANHATTAN", normalize=True,
+                           Scale=1.0, Detail=1.5, Smoothness=0.8)
+    f2 = _voronoi_node(nt, "4D", "F2", mapping.outputs["Vector"], metric="MINKOWSKI", normalize=True, W=0.6,
+                       Scale=0.7, Exponent=1.5)
+    return _mix_node(nt, "RGBA", "MULTIPLY", 1.0, smooth.outputs["Color"], f2.outputs["Distance"])
+
+
 def _tangent(nt, k):
     """Two Tangent nodes, 0.5 + 0.4 T each, mixed 60:40 into the colour."""
     def tangent(direction, axis="Z"):
@@ -1042,7 +1082,7 @@ CHAINS = {"hue_sat": _hue_sat, "math": _math_chain, "vector_math": _vector_math,
           "clamp_range": _clamp_range, "vector_rotate": _vector_rotate, "normal_node": _normal_node,
           "vector_transform": _vector_transform, "camera_nodes": _camera_nodes, "fresnel": _fresnel,
           "normal_map_spaces": _normal_map_spaces, "object_info": _object_info, "backface": _backface, "noise_blackbody": _noise_blackbody, "tangent": _tangent, "window": _window,
-          "noise_texture": _noise_texture}
+          "noise_texture": _noise_texture, "voronoi_texture": _voronoi_texture}
 
 
 def build_scene(kind: str):

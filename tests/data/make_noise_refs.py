@@ -8,8 +8,10 @@ Position into the shader AOV "P" and each texture case of CASES (a node
 fed by that position, W = one of its coordinates) into a Color AOV of its
 own. Saved as tests/data/cycles_noise_points.npz: "P" (N, 3) and one
 (N, 3) array per case (a Noise Texture's Color output: its Fac is the red
-channel), with the cases' settings as JSON ("cases"); tests/core/test_noise.py
-evaluates lightcuts_core.noise at the same positions.
+channel; a Voronoi Texture's outputs as "<case>:<output>", a float output
+in all three channels), with the cases' settings as JSON ("cases",
+"voronoi_cases"); tests/core/test_noise.py and test_voronoi.py evaluate
+lightcuts_core.noise and .voronoi at the same positions.
 """
 
 from __future__ import annotations
@@ -57,6 +59,38 @@ NOISE_CASES = {
     "hetero_2d": dict(dims="2D", type="HETERO_TERRAIN", Scale=3.4, Detail=2.8, Offset=0.4),
 }
 
+# name -> Voronoi Texture settings ("outputs": the outputs recorded; "link_smoothness": the
+# Smoothness input fed by the Position's x)
+VORONOI_CASES = {
+    "f1_3d": dict(dims="3D", feature="F1", metric="EUCLIDEAN", Scale=3.3, outputs=("Distance", "Color", "Position")),
+    "f1_2d_manhattan_fractal": dict(dims="2D", feature="F1", metric="MANHATTAN", normalize=True, Scale=2.4,
+                                    Detail=2.5, Roughness=0.6, Lacunarity=2.2,
+                                    outputs=("Distance", "Color", "Position")),
+    "f2_3d_chebychev": dict(dims="3D", feature="F2", metric="CHEBYCHEV", Scale=3.1, Randomness=0.8,
+                            outputs=("Distance", "Color", "Position")),
+    "f1_4d_minkowski": dict(dims="4D", feature="F1", metric="MINKOWSKI", w=1, Scale=2.2, Exponent=1.5,
+                            outputs=("Distance", "Color", "Position", "W")),
+    "f1_1d_fractal": dict(dims="1D", feature="F1", w=0, Scale=4.1, Detail=1.7, normalize=True,
+                          outputs=("Distance", "Color", "W")),
+    "f2_4d_fractal": dict(dims="4D", feature="F2", w=2, Scale=1.9, Detail=1.3, Randomness=0.7,
+                          outputs=("Distance", "Color", "Position", "W")),
+    "smooth_3d_fractal": dict(dims="3D", feature="SMOOTH_F1", Scale=2.8, Smoothness=0.6, Detail=1.5,
+                              normalize=True, outputs=("Distance", "Color", "Position")),
+    "smooth_2d": dict(dims="2D", feature="SMOOTH_F1", metric="MANHATTAN", Scale=3.6, Smoothness=1.4,
+                      outputs=("Distance", "Color", "Position")),
+    "smooth_1d": dict(dims="1D", feature="SMOOTH_F1", w=1, Scale=3.0, Smoothness=0.5, outputs=("Distance", "Color", "W")),
+    "edge_3d_fractal": dict(dims="3D", feature="DISTANCE_TO_EDGE", Scale=2.6, Detail=2.3, Roughness=0.7,
+                            normalize=True, outputs=("Distance",)),
+    "edge_2d": dict(dims="2D", feature="DISTANCE_TO_EDGE", Scale=4.0, Randomness=0.9, outputs=("Distance",)),
+    "edge_1d": dict(dims="1D", feature="DISTANCE_TO_EDGE", w=2, Scale=5.0, outputs=("Distance",)),
+    "edge_4d": dict(dims="4D", feature="DISTANCE_TO_EDGE", w=0, Scale=2.0, outputs=("Distance",)),
+    "radius_3d": dict(dims="3D", feature="N_SPHERE_RADIUS", Scale=3.2, outputs=("Radius",)),
+    "radius_2d": dict(dims="2D", feature="N_SPHERE_RADIUS", Scale=4.4, Randomness=0.6, outputs=("Radius",)),
+    "radius_1d": dict(dims="1D", feature="N_SPHERE_RADIUS", w=1, Scale=4.0, outputs=("Radius",)),
+    "f1_3d_smoothness_linked": dict(dims="3D", feature="F1", Scale=2.5, Detail=2.0, Lacunarity=2.6,
+                                    link_smoothness=True, outputs=("Distance", "Color")),
+}
+
 
 def build():
     bpy.ops.wm.read_factory_settings(use_empty=True)
@@ -100,6 +134,25 @@ def build():
             if key[0].isupper():
                 sockets[key].default_value = value
         aov(name, node.outputs["Color"])
+    for name, case in VORONOI_CASES.items():
+        node = nt.nodes.new("ShaderNodeTexVoronoi")
+        node.voronoi_dimensions = case["dims"]
+        node.feature = case["feature"]
+        node.distance = case.get("metric", "EUCLIDEAN")
+        node.normalize = case.get("normalize", False)
+        sockets = {s.name: s for s in node.inputs}
+        if case["dims"] != "1D":
+            nt.links.new(geo.outputs["Position"], sockets["Vector"])
+        if "w" in case:
+            nt.links.new(sep.outputs[case["w"]], sockets["W"])
+        if case.get("link_smoothness"):
+            nt.links.new(sep.outputs[0], sockets["Smoothness"])
+        for key, value in case.items():
+            if key[0].isupper():
+                sockets[key].default_value = value
+        outputs = {s.name: s for s in node.outputs}
+        for out_name in case["outputs"]:
+            aov(f"{name}:{out_name}", outputs[out_name])
     plane.data.materials.append(mat)
     cam = bpy.data.cameras.new("Cam")
     cam.type = "ORTHO"
@@ -130,15 +183,17 @@ def main():
         bpy.ops.render.render(write_still=True)
         planes = read_exr(scene.render.filepath)
     arrays = {}
-    for name in ["P", *NOISE_CASES]:
-        chans = [next(v for k, v in planes.items() if k.endswith(f"{name}.{c}")) for c in "RGB"]
+    voronoi = [f"{name}:{out}" for name, case in VORONOI_CASES.items() for out in case["outputs"]]
+    for name in ["P", *NOISE_CASES, *voronoi]:
+        chans = [next(v for k, v in planes.items() if k.split(".")[-2:] == [name, c]) for c in "RGB"]
         arrays[name] = np.stack(chans, axis=-1).reshape(-1, 3).astype(np.float32)
     arrays["cases"] = np.array(json.dumps(NOISE_CASES))
+    arrays["voronoi_cases"] = np.array(json.dumps(VORONOI_CASES))
     target = os.path.join(HERE, "cycles_noise_points.npz")
     tmp_target = target + ".tmp.npz"
     np.savez_compressed(tmp_target, **arrays)
     os.replace(tmp_target, target)
-    print(f"wrote {target}: {len(NOISE_CASES)} cases x {arrays['P'].shape[0]} points")
+    print(f"wrote {target}: {len(NOISE_CASES)} + {len(VORONOI_CASES)} cases x {arrays['P'].shape[0]} points")
 
 
 if __name__ == "__main__":
