@@ -43,8 +43,10 @@ import numpy as np
 from . import blackbody as _blackbody
 from . import hash as _hash
 from . import microfacet
+from . import magic as _magic
 from . import noise as _noise
 from . import voronoi as _voronoi
+from . import wave as _wave
 from . import textures as _textures
 from .shading import LUMINANCE
 MAX_EXPONENT = 10000.0
@@ -1516,6 +1518,26 @@ def _tex_voronoi(ctx, args, p):
     return _voronoi.tex_voronoi(_v(args[0], n), *[_f(a, n) for a in args[1:]], int(p["dimensions"]),
                                 p.get("feature", _voronoi.F1), p.get("metric", _voronoi.EUCLIDEAN),
                                 bool(p.get("normalize", False)))
+
+
+@_op("tex_wave", 2)
+def _tex_wave(ctx, args, p):
+    """Wave Texture (svm_node_tex_wave, lightcuts_core.wave): args vector,
+    scale, distortion, detail, detail scale, detail roughness, phase;
+    params wave_type, bands_direction, rings_direction, profile. Outputs
+    Color (Fac, Fac, Fac), Fac."""
+    n = ctx.n
+    fac = _wave.tex_wave(_v(args[0], n), *[_f(a, n) for a in args[1:]], p["wave_type"], p["bands_direction"],
+                         p["rings_direction"], p["profile"])
+    return np.repeat(fac[:, None], 3, axis=1), fac
+
+
+@_op("tex_magic", 2)
+def _tex_magic(ctx, args, p):
+    """Magic Texture (svm_node_tex_magic, lightcuts_core.magic): args vector,
+    scale, distortion; params depth. Outputs Color, Fac."""
+    n = ctx.n
+    return _magic.tex_magic(_v(args[0], n), _f(args[1], n), _f(args[2], n), int(p["depth"]))
 
 
 @_op("blackbody", 1)

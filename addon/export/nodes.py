@@ -16,7 +16,8 @@ nodes (vectorised in the core, Cycles' semantics):
   Extend, Clip, Mirror; sRGB / Non-Color / linear; UDIM tiles read from
   their files or packed data, TextureTable.tiles), Checker, Gradient,
   White Noise, Noise (lightcuts_core.noise: every dimension and type),
-  Voronoi (lightcuts_core.voronoi: every feature, metric and dimension);
+  Voronoi (lightcuts_core.voronoi: every feature, metric and dimension),
+  Wave, Magic;
 - converters and colour: Mapping, Math, Vector Math, Mix (float, vector,
   colour with every blend mode), Color Ramp, RGB Curves, Float Curve, Vector Curves,
   Separate/Combine XYZ and Color (RGB, HSV, HSL), RGB to BW, Invert, Hue/Saturation/Value,
@@ -713,6 +714,26 @@ class ProgramBuilder:
         reg = self.emit("tex_voronoi", args, {"dimensions": dims, "feature": node.feature, "metric": node.distance,
                                               "normalize": bool(node.normalize)})
         return reg + {"Distance": 0, "Color": 1, "Position": 2, "W": 3, "Radius": 4}[name]
+
+    def _n_ShaderNodeTexWave(self, node, sock, name, feeds):
+        # Cycles svm_node_tex_wave (lightcuts_core.wave): the Vector (Generated
+        # when unlinked) times Scale; Color is the Fac in all three channels
+        args = [self.vector_or(node, "Vector", "generated")] + [
+            self._enabled_input(node, key, default) for key, default in (
+                ("Scale", 5.0), ("Distortion", 0.0), ("Detail", 2.0), ("Detail Scale", 1.0),
+                ("Detail Roughness", 0.5), ("Phase Offset", 0.0))]
+        reg = self.emit("tex_wave", args, {"wave_type": node.wave_type, "bands_direction": node.bands_direction,
+                                           "rings_direction": node.rings_direction, "profile": node.wave_profile})
+        return reg if name == "Color" else reg + 1
+
+    def _n_ShaderNodeTexMagic(self, node, sock, name, feeds):
+        # Cycles svm_node_tex_magic (lightcuts_core.magic): the Vector
+        # (Generated when unlinked), Scale inside the sines, Depth rounds
+        reg = self.emit("tex_magic", [self.vector_or(node, "Vector", "generated"),
+                                      self._enabled_input(node, "Scale", 5.0),
+                                      self._enabled_input(node, "Distortion", 1.0)],
+                        {"depth": int(node.turbulence_depth)})
+        return reg if name == "Color" else reg + 1
 
     def _enabled_input(self, node, key, default):
         """A float input's argument, or [default] where the node's settings

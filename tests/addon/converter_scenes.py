@@ -110,6 +110,12 @@ one variant per plane:
   2D Distance to Edge on Object coordinates; plane 1 (UVs through
   Mapping): a 2D Smooth F1 Manhattan Color (fractal Detail 1.5,
   Normalize) times a 4D F2 Minkowski Distance (W 0.6, Normalize);
+- ``wave_magic``: the Wave and Magic Textures evaluated per hit
+  (lightcuts_core.wave, .magic). Plane 0 has no UV map: a Magic (Depth 2)
+  Color on the default (Generated) coordinates mixed towards yellow by a
+  spherical Rings Wave (saw profile, Distortion 2) on Object coordinates;
+  plane 1 (UVs through Mapping): a Bands Wave along X (triangle profile,
+  Phase 0.4) times a Magic of Depth 4;
 - ``group``: one node group (Hue/Saturation and Math inside, a colour and
   a float input) used twice per material with different inputs, and a
   nested group.
@@ -125,7 +131,7 @@ import numpy as np
 import texture_scenes as ts
 
 # the kinds test_converters_cycles renders (and make_converter_refs.py makes)
-KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody", "tangent", "window", "noise_texture", "voronoi_texture")
+KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody", "tangent", "window", "noise_texture", "voronoi_texture", "wave_magic")
 BENT = ("normal_coords", "normal_node", "vector_transform", "camera_nodes", "fresnel", "backface", "tangent", "window")   # the kinds on bent, tilted, smooth planes
 SAMPLES = 64   # Cycles samples per reference (pixel-centre sampling, suns: no noise but the AA filter's)
 
@@ -199,7 +205,7 @@ def _planes(scene, kind, colour_of):
             ob.scale = (1.0, 0.8, 1.3)
         if kind in ("vector_transform", "tangent"):
             ob.scale = (0.9, 0.75, 0.6)        # (normals: by the inverse transpose)
-        if kind in ("noise_texture", "voronoi_texture") and k == 0:
+        if kind in ("noise_texture", "voronoi_texture", "wave_magic") and k == 0:
             ob.data.uv_layers.remove(ob.data.uv_layers[0])     # (no UV map: nothing to bake over)
         if kind == "uv_maps":
             # a second UV map, "Decals": the first rotated by 90 degrees and scaled 1.5
@@ -970,6 +976,40 @@ def _voronoi_texture(nt, k):
     return _mix_node(nt, "RGBA", "MULTIPLY", 1.0, smooth.outputs["Color"], f2.outputs["Distance"])
 
 
+def _texture_node(nt, kind, vector=None, settings=None, **inputs):
+    """A texture node of bl_idname kind: its Vector from the socket vector
+    (None: unlinked), properties from settings, inputs by name."""
+    node = nt.nodes.new(kind)
+    for key, value in (settings or {}).items():
+        setattr(node, key, value)
+    sockets = {s.name: s for s in node.inputs}       # (Blender 5.0 finds no disabled socket by name)
+    if vector is not None:
+        nt.links.new(vector, sockets["Vector"])
+    for key, value in inputs.items():
+        sockets[key].default_value = value
+    return node
+
+
+def _wave_magic(nt, k):
+    coords = nt.nodes.new("ShaderNodeTexCoord")
+    if k == 0:
+        swirl = _texture_node(nt, "ShaderNodeTexMagic", None, {"turbulence_depth": 2}, Scale=2.5, Distortion=1.3)
+        rings = _texture_node(nt, "ShaderNodeTexWave", coords.outputs["Object"],
+                              {"wave_type": "RINGS", "rings_direction": "SPHERICAL", "wave_profile": "SAW"},
+                              Scale=0.6, Distortion=2.0, Detail=1.5)
+        return _mix_node(nt, "RGBA", "MIX", rings.outputs[1], swirl.outputs["Color"], (0.9, 0.8, 0.2, 1.0))
+    mapping = nt.nodes.new("ShaderNodeMapping")
+    mapping.inputs["Scale"].default_value = (2.0, 1.5, 1.0)
+    mapping.inputs["Rotation"].default_value = (0.0, 0.0, math.radians(25))
+    nt.links.new(coords.outputs["UV"], mapping.inputs["Vector"])
+    bands = _texture_node(nt, "ShaderNodeTexWave", mapping.outputs["Vector"],
+                          {"wave_type": "BANDS", "bands_direction": "X", "wave_profile": "TRI"},
+                          Scale=0.5, **{"Phase Offset": 0.4})
+    swirl = _texture_node(nt, "ShaderNodeTexMagic", mapping.outputs["Vector"], {"turbulence_depth": 4}, Scale=1.5,
+                          Distortion=0.9)
+    return _mix_node(nt, "RGBA", "MULTIPLY", 1.0, bands.outputs["Color"], swirl.outputs["Color"])
+
+
 def _tangent(nt, k):
     """Two Tangent nodes, 0.5 + 0.4 T each, mixed 60:40 into the colour."""
     def tangent(direction, axis="Z"):
@@ -1082,7 +1122,8 @@ CHAINS = {"hue_sat": _hue_sat, "math": _math_chain, "vector_math": _vector_math,
           "clamp_range": _clamp_range, "vector_rotate": _vector_rotate, "normal_node": _normal_node,
           "vector_transform": _vector_transform, "camera_nodes": _camera_nodes, "fresnel": _fresnel,
           "normal_map_spaces": _normal_map_spaces, "object_info": _object_info, "backface": _backface, "noise_blackbody": _noise_blackbody, "tangent": _tangent, "window": _window,
-          "noise_texture": _noise_texture, "voronoi_texture": _voronoi_texture}
+          "noise_texture": _noise_texture, "voronoi_texture": _voronoi_texture,
+          "wave_magic": _wave_magic}
 
 
 def build_scene(kind: str):

@@ -29,7 +29,7 @@ def _convert(mat):
 
 # Nodes not evaluated natively and not baked here (their colour output on
 # the Diffuse BSDF's Color): each must be named, with material and socket.
-UNSUPPORTED = ['ShaderNodeTexWave', 'ShaderNodeTexBrick', 'ShaderNodeTexMagic',
+UNSUPPORTED = ['ShaderNodeTexBrick',
                'ShaderNodeAmbientOcclusion',
                'ShaderNodeLightPath',
                'ShaderNodeWavelength', 'ShaderNodeTexSky',

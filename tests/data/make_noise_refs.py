@@ -9,9 +9,11 @@ fed by that position, W = one of its coordinates) into a Color AOV of its
 own. Saved as tests/data/cycles_noise_points.npz: "P" (N, 3) and one
 (N, 3) array per case (a Noise Texture's Color output: its Fac is the red
 channel; a Voronoi Texture's outputs as "<case>:<output>", a float output
-in all three channels), with the cases' settings as JSON ("cases",
-"voronoi_cases"); tests/core/test_noise.py and test_voronoi.py evaluate
-lightcuts_core.noise and .voronoi at the same positions.
+in all three channels; a Wave's Color as "wave_<case>", a Magic's Color and
+Fac as "magic_<case>" and "magic_<case>:Fac"), with the cases' settings as
+JSON ("cases", "voronoi_cases", "wave_cases", "magic_cases");
+tests/core/test_noise.py, test_voronoi.py and test_wave_magic.py evaluate
+lightcuts_core.noise, .voronoi, .wave and .magic at the same positions.
 """
 
 from __future__ import annotations
@@ -91,6 +93,24 @@ VORONOI_CASES = {
                                     link_smoothness=True, outputs=("Distance", "Color")),
 }
 
+# name -> Wave / Magic Texture settings (their Color output)
+WAVE_CASES = {
+    "bands_x_sin": dict(wave_type="BANDS", bands_direction="X", wave_profile="SIN", Scale=1.3),
+    "bands_diagonal_saw": dict(wave_type="BANDS", bands_direction="DIAGONAL", wave_profile="SAW", Scale=0.9,
+                               **{"Phase Offset": 0.7}),
+    "rings_spherical_tri": dict(wave_type="RINGS", rings_direction="SPHERICAL", wave_profile="TRI", Scale=1.1),
+    "rings_z_distorted": dict(wave_type="RINGS", rings_direction="Z", wave_profile="SIN", Scale=0.8, Distortion=3.0,
+                              Detail=2.5, **{"Detail Scale": 1.7, "Detail Roughness": 0.6}),
+    "bands_y_distorted_tri": dict(wave_type="BANDS", bands_direction="Y", wave_profile="TRI", Scale=1.2,
+                                  Distortion=5.0, Detail=1.0),
+}
+MAGIC_CASES = {
+    "depth_0": dict(turbulence_depth=0, Scale=2.0, Distortion=1.0),
+    "depth_2": dict(turbulence_depth=2, Scale=3.0, Distortion=1.5),
+    "depth_5": dict(turbulence_depth=5, Scale=1.7, Distortion=2.2),
+    "depth_10": dict(turbulence_depth=10, Scale=1.2, Distortion=0.8),
+}
+
 
 def build():
     bpy.ops.wm.read_factory_settings(use_empty=True)
@@ -153,6 +173,20 @@ def build():
         outputs = {s.name: s for s in node.outputs}
         for out_name in case["outputs"]:
             aov(f"{name}:{out_name}", outputs[out_name])
+    for kind, cases in (("ShaderNodeTexWave", WAVE_CASES), ("ShaderNodeTexMagic", MAGIC_CASES)):
+        for name, case in cases.items():
+            node = nt.nodes.new(kind)
+            sockets = {s.name: s for s in node.inputs}
+            nt.links.new(geo.outputs["Position"], sockets["Vector"])
+            for key, value in case.items():
+                if key[0].isupper():
+                    sockets[key].default_value = value
+                else:
+                    setattr(node, key, value)
+            prefix = "wave" if kind == "ShaderNodeTexWave" else "magic"
+            aov(f"{prefix}_{name}", node.outputs["Color"])
+            if prefix == "magic":
+                aov(f"{prefix}_{name}:Fac", node.outputs[1])
     plane.data.materials.append(mat)
     cam = bpy.data.cameras.new("Cam")
     cam.type = "ORTHO"
@@ -184,11 +218,14 @@ def main():
         planes = read_exr(scene.render.filepath)
     arrays = {}
     voronoi = [f"{name}:{out}" for name, case in VORONOI_CASES.items() for out in case["outputs"]]
-    for name in ["P", *NOISE_CASES, *voronoi]:
+    others = [f"wave_{n}" for n in WAVE_CASES] + [x for n in MAGIC_CASES for x in (f"magic_{n}", f"magic_{n}:Fac")]
+    for name in ["P", *NOISE_CASES, *voronoi, *others]:
         chans = [next(v for k, v in planes.items() if k.split(".")[-2:] == [name, c]) for c in "RGB"]
         arrays[name] = np.stack(chans, axis=-1).reshape(-1, 3).astype(np.float32)
     arrays["cases"] = np.array(json.dumps(NOISE_CASES))
     arrays["voronoi_cases"] = np.array(json.dumps(VORONOI_CASES))
+    arrays["wave_cases"] = np.array(json.dumps(WAVE_CASES))
+    arrays["magic_cases"] = np.array(json.dumps(MAGIC_CASES))
     target = os.path.join(HERE, "cycles_noise_points.npz")
     tmp_target = target + ".tmp.npz"
     np.savez_compressed(tmp_target, **arrays)
