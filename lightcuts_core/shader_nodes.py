@@ -41,6 +41,7 @@ import math
 import numpy as np
 
 from . import blackbody as _blackbody
+from . import brick as _brick
 from . import hash as _hash
 from . import microfacet
 from . import magic as _magic
@@ -1538,6 +1539,18 @@ def _tex_magic(ctx, args, p):
     scale, distortion; params depth. Outputs Color, Fac."""
     n = ctx.n
     return _magic.tex_magic(_v(args[0], n), _f(args[1], n), _f(args[2], n), int(p["depth"]))
+
+
+@_op("tex_brick", 2)
+def _tex_brick(ctx, args, p):
+    """Brick Texture (svm_node_tex_brick, lightcuts_core.brick): args
+    vector, color1, color2, mortar, scale, mortar size, mortar smooth, bias,
+    brick width, row height; params offset, offset_frequency, squash,
+    squash_frequency. Outputs Color, Fac (the mortar)."""
+    n = ctx.n
+    return _brick.tex_brick(_v(args[0], n), _v(args[1], n), _v(args[2], n), _v(args[3], n),
+                            *[_f(a, n) for a in args[4:]], float(p["offset"]), int(p["offset_frequency"]),
+                            float(p["squash"]), int(p["squash_frequency"]))
 
 
 @_op("blackbody", 1)

@@ -17,7 +17,7 @@ nodes (vectorised in the core, Cycles' semantics):
   their files or packed data, TextureTable.tiles), Checker, Gradient,
   White Noise, Noise (lightcuts_core.noise: every dimension and type),
   Voronoi (lightcuts_core.voronoi: every feature, metric and dimension),
-  Wave, Magic;
+  Wave, Magic, Brick;
 - converters and colour: Mapping, Math, Vector Math, Mix (float, vector,
   colour with every blend mode), Color Ramp, RGB Curves, Float Curve, Vector Curves,
   Separate/Combine XYZ and Color (RGB, HSV, HSL), RGB to BW, Invert, Hue/Saturation/Value,
@@ -733,6 +733,22 @@ class ProgramBuilder:
                                       self._enabled_input(node, "Scale", 5.0),
                                       self._enabled_input(node, "Distortion", 1.0)],
                         {"depth": int(node.turbulence_depth)})
+        return reg if name == "Color" else reg + 1
+
+    def _n_ShaderNodeTexBrick(self, node, sock, name, feeds):
+        # Cycles svm_node_tex_brick (lightcuts_core.brick): the Vector
+        # (Generated when unlinked) times Scale; Offset / Squash and their
+        # frequencies are the node's settings
+        v = 'vector'
+        args = [self.vector_or(node, "Vector", "generated"), self.input(node, "Color1", v),
+                self.input(node, "Color2", v), self.input(node, "Mortar", v)] + [
+            self._enabled_input(node, key, default) for key, default in (
+                ("Scale", 5.0), ("Mortar Size", 0.02), ("Mortar Smooth", 0.1), ("Bias", 0.0),
+                ("Brick Width", 0.5), ("Row Height", 0.25))]
+        reg = self.emit("tex_brick", args, {"offset": float(node.offset),
+                                            "offset_frequency": int(node.offset_frequency),
+                                            "squash": float(node.squash),
+                                            "squash_frequency": int(node.squash_frequency)})
         return reg if name == "Color" else reg + 1
 
     def _enabled_input(self, node, key, default):

@@ -116,6 +116,11 @@ one variant per plane:
   spherical Rings Wave (saw profile, Distortion 2) on Object coordinates;
   plane 1 (UVs through Mapping): a Bands Wave along X (triangle profile,
   Phase 0.4) times a Magic of Depth 4;
+- ``brick_texture``: the Brick Texture evaluated per hit
+  (lightcuts_core.brick). Plane 0 has no UV map: bricks on the default
+  (Generated) coordinates (Offset 0.3 every 3rd row, a smooth mortar, Bias);
+  plane 1 (UVs through Mapping): Squash 1.5 every 2nd row, a sharp mortar,
+  its Color1 linked from a Bands Wave;
 - ``group``: one node group (Hue/Saturation and Math inside, a colour and
   a float input) used twice per material with different inputs, and a
   nested group.
@@ -131,7 +136,7 @@ import numpy as np
 import texture_scenes as ts
 
 # the kinds test_converters_cycles renders (and make_converter_refs.py makes)
-KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody", "tangent", "window", "noise_texture", "voronoi_texture", "wave_magic")
+KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody", "tangent", "window", "noise_texture", "voronoi_texture", "wave_magic", "brick_texture")
 BENT = ("normal_coords", "normal_node", "vector_transform", "camera_nodes", "fresnel", "backface", "tangent", "window")   # the kinds on bent, tilted, smooth planes
 SAMPLES = 64   # Cycles samples per reference (pixel-centre sampling, suns: no noise but the AA filter's)
 
@@ -205,7 +210,7 @@ def _planes(scene, kind, colour_of):
             ob.scale = (1.0, 0.8, 1.3)
         if kind in ("vector_transform", "tangent"):
             ob.scale = (0.9, 0.75, 0.6)        # (normals: by the inverse transpose)
-        if kind in ("noise_texture", "voronoi_texture", "wave_magic") and k == 0:
+        if kind in ("noise_texture", "voronoi_texture", "wave_magic", "brick_texture") and k == 0:
             ob.data.uv_layers.remove(ob.data.uv_layers[0])     # (no UV map: nothing to bake over)
         if kind == "uv_maps":
             # a second UV map, "Decals": the first rotated by 90 degrees and scaled 1.5
@@ -1010,6 +1015,24 @@ def _wave_magic(nt, k):
     return _mix_node(nt, "RGBA", "MULTIPLY", 1.0, bands.outputs["Color"], swirl.outputs["Color"])
 
 
+def _brick_texture(nt, k):
+    colours = {"Color1": (0.8, 0.3, 0.1, 1.0), "Color2": (0.2, 0.6, 0.9, 1.0), "Mortar": (0.85, 0.85, 0.8, 1.0)}
+    if k == 0:
+        bricks = _texture_node(nt, "ShaderNodeTexBrick", None, {"offset": 0.3, "offset_frequency": 3},
+                               Scale=3.0, Bias=0.2, **colours, **{"Mortar Size": 0.04, "Mortar Smooth": 0.4})
+        return bricks.outputs["Color"]
+    coords = nt.nodes.new("ShaderNodeTexCoord")
+    mapping = nt.nodes.new("ShaderNodeMapping")
+    mapping.inputs["Scale"].default_value = (2.0, 3.0, 1.0)
+    mapping.inputs["Rotation"].default_value = (0.0, 0.0, math.radians(8))
+    nt.links.new(coords.outputs["UV"], mapping.inputs["Vector"])
+    bands = _texture_node(nt, "ShaderNodeTexWave", mapping.outputs["Vector"], {"wave_profile": "SIN"}, Scale=0.3)
+    bricks = _texture_node(nt, "ShaderNodeTexBrick", mapping.outputs["Vector"], {"squash": 1.5, "squash_frequency": 2},
+                           Scale=1.2, **{**colours, "Mortar Size": 0.03, "Mortar Smooth": 0.0, "Bias": -0.2})
+    nt.links.new(bands.outputs["Color"], bricks.inputs["Color1"])
+    return bricks.outputs["Color"]
+
+
 def _tangent(nt, k):
     """Two Tangent nodes, 0.5 + 0.4 T each, mixed 60:40 into the colour."""
     def tangent(direction, axis="Z"):
@@ -1123,7 +1146,7 @@ CHAINS = {"hue_sat": _hue_sat, "math": _math_chain, "vector_math": _vector_math,
           "vector_transform": _vector_transform, "camera_nodes": _camera_nodes, "fresnel": _fresnel,
           "normal_map_spaces": _normal_map_spaces, "object_info": _object_info, "backface": _backface, "noise_blackbody": _noise_blackbody, "tangent": _tangent, "window": _window,
           "noise_texture": _noise_texture, "voronoi_texture": _voronoi_texture,
-          "wave_magic": _wave_magic}
+          "wave_magic": _wave_magic, "brick_texture": _brick_texture}
 
 
 def build_scene(kind: str):

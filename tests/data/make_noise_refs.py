@@ -10,10 +10,12 @@ own. Saved as tests/data/cycles_noise_points.npz: "P" (N, 3) and one
 (N, 3) array per case (a Noise Texture's Color output: its Fac is the red
 channel; a Voronoi Texture's outputs as "<case>:<output>", a float output
 in all three channels; a Wave's Color as "wave_<case>", a Magic's Color and
-Fac as "magic_<case>" and "magic_<case>:Fac"), with the cases' settings as
-JSON ("cases", "voronoi_cases", "wave_cases", "magic_cases");
-tests/core/test_noise.py, test_voronoi.py and test_wave_magic.py evaluate
-lightcuts_core.noise, .voronoi, .wave and .magic at the same positions.
+Fac as "magic_<case>" and "magic_<case>:Fac", a Brick's likewise as
+"brick_<case>"), with the cases' settings as JSON ("cases",
+"voronoi_cases", "wave_cases", "magic_cases", "brick_cases");
+tests/core/test_noise.py, test_voronoi.py, test_wave_magic.py and
+test_brick.py evaluate lightcuts_core.noise, .voronoi, .wave, .magic and
+.brick at the same positions.
 """
 
 from __future__ import annotations
@@ -111,6 +113,16 @@ MAGIC_CASES = {
     "depth_10": dict(turbulence_depth=10, Scale=1.2, Distortion=0.8),
 }
 
+# name -> Brick Texture settings (its Color, with the colours below, and Fac)
+BRICK_CASES = {
+    "default": dict(Scale=3.0),
+    "offset_squash": dict(offset=0.3, offset_frequency=3, squash=1.6, squash_frequency=2, Scale=2.5,
+                          **{"Mortar Size": 0.04, "Mortar Smooth": 0.3, "Bias": 0.2, "Brick Width": 0.7,
+                             "Row Height": 0.3}),
+    "sharp_mortar": dict(offset=0.0, Scale=3.7, **{"Mortar Size": 0.05, "Mortar Smooth": 0.0, "Bias": -0.3}),
+}
+BRICK_COLOURS = {"Color1": (0.8, 0.3, 0.1, 1.0), "Color2": (0.2, 0.6, 0.9, 1.0), "Mortar": (0.05, 0.9, 0.4, 1.0)}
+
 
 def build():
     bpy.ops.wm.read_factory_settings(use_empty=True)
@@ -187,6 +199,17 @@ def build():
             aov(f"{prefix}_{name}", node.outputs["Color"])
             if prefix == "magic":
                 aov(f"{prefix}_{name}:Fac", node.outputs[1])
+    for name, case in BRICK_CASES.items():
+        node = nt.nodes.new("ShaderNodeTexBrick")
+        sockets = {s.name: s for s in node.inputs}
+        nt.links.new(geo.outputs["Position"], sockets["Vector"])
+        for key, value in {**BRICK_COLOURS, **case}.items():
+            if key[0].isupper():
+                sockets[key].default_value = value
+            else:
+                setattr(node, key, value)
+        aov(f"brick_{name}", node.outputs["Color"])
+        aov(f"brick_{name}:Fac", node.outputs[1])
     plane.data.materials.append(mat)
     cam = bpy.data.cameras.new("Cam")
     cam.type = "ORTHO"
@@ -219,6 +242,7 @@ def main():
     arrays = {}
     voronoi = [f"{name}:{out}" for name, case in VORONOI_CASES.items() for out in case["outputs"]]
     others = [f"wave_{n}" for n in WAVE_CASES] + [x for n in MAGIC_CASES for x in (f"magic_{n}", f"magic_{n}:Fac")]
+    others += [x for n in BRICK_CASES for x in (f"brick_{n}", f"brick_{n}:Fac")]
     for name in ["P", *NOISE_CASES, *voronoi, *others]:
         chans = [next(v for k, v in planes.items() if k.split(".")[-2:] == [name, c]) for c in "RGB"]
         arrays[name] = np.stack(chans, axis=-1).reshape(-1, 3).astype(np.float32)
@@ -226,6 +250,7 @@ def main():
     arrays["voronoi_cases"] = np.array(json.dumps(VORONOI_CASES))
     arrays["wave_cases"] = np.array(json.dumps(WAVE_CASES))
     arrays["magic_cases"] = np.array(json.dumps(MAGIC_CASES))
+    arrays["brick_cases"] = np.array(json.dumps({"cases": BRICK_CASES, "colours": BRICK_COLOURS}))
     target = os.path.join(HERE, "cycles_noise_points.npz")
     tmp_target = target + ".tmp.npz"
     np.savez_compressed(tmp_target, **arrays)

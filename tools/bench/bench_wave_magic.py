@@ -1,4 +1,4 @@
-"""The Wave and Magic Textures' cost per hit (lightcuts_core.wave, .magic).
+"""The Wave, Magic and Brick Textures' cost per hit (lightcuts_core.wave, .magic, .brick).
 
     .venv/bin/python -m tools.bench.bench_wave_magic [--points N] [--repeat R]
 
@@ -13,7 +13,7 @@ import argparse
 
 import numpy as np
 
-from lightcuts_core import magic, wave
+from lightcuts_core import brick, magic, wave
 from tools.bench.timers import best_interleaved
 
 
@@ -29,6 +29,8 @@ def main(argv=None):
                                                                     "X", "SPHERICAL", "SIN"),
         "Magic Depth 2": lambda: magic.tex_magic(p, 5.0, 1.0, 2),
         "Magic Depth 10": lambda: magic.tex_magic(p, 5.0, 1.0, 10),
+        "Brick, Offset and Squash": lambda: brick.tex_brick(p, (0.8, 0.3, 0.1), (0.2, 0.6, 0.9), (0.9,) * 3, 5.0, 0.02,
+                                                            0.1, 0.0, 0.5, 0.25, 0.5, 2, 1.5, 2),
     }
     best = best_interleaved(list(cases.values()), args.repeat)
     for name, t in zip(cases, best):
