@@ -269,6 +269,7 @@ class ProgramBuilder:
         self.group_unsupported = 0     # unsupported value nodes met inside node groups
         self.varying: set = set()     # registers that differ per point
         self.deps: dict = {}          # register -> set of op indices it depends on
+        self.shared: dict = {}        # (path, node) -> the first register of a multi-output texture's op
 
     # -- emitting --------------------------------------------------------------
     def emit(self, kind, args, params=None, n_out=None, varying=False) -> int:
@@ -691,65 +692,93 @@ class ProgramBuilder:
         # (Generated when unlinked) and W times Scale, the fractal of
         # noise_type over Detail octaves; the Color output's two extra
         # fractals only when it is linked
-        dims = {"1D": 1, "2D": 2, "3D": 3, "4D": 4}[node.noise_dimensions]
-        vector = self.vector_or(node, "Vector", "generated") if dims > 1 else [0.0, 0.0, 0.0]
-        args = [vector] + [self._enabled_input(node, key, default) for key, default in (
-            ("W", 0.0), ("Scale", 5.0), ("Detail", 2.0), ("Roughness", 0.5), ("Lacunarity", 2.0),
-            ("Offset", 0.0), ("Gain", 1.0), ("Distortion", 0.0))]
-        colour = node.outputs.get("Color")
-        reg = self.emit("tex_noise", args, {"dimensions": dims, "type": node.noise_type,
-                                            "normalize": bool(node.normalize),
-                                            "color": bool(colour is not None and colour.is_linked)})
+        def build():
+            dims = {"1D": 1, "2D": 2, "3D": 3, "4D": 4}[node.noise_dimensions]
+            vector = self.vector_or(node, "Vector", "generated") if dims > 1 else [0.0, 0.0, 0.0]
+            args = [vector] + [self._enabled_input(node, key, default) for key, default in (
+                ("W", 0.0), ("Scale", 5.0), ("Detail", 2.0), ("Roughness", 0.5), ("Lacunarity", 2.0),
+                ("Offset", 0.0), ("Gain", 1.0), ("Distortion", 0.0))]
+            colour = node.outputs.get("Color")
+            reg = self.emit("tex_noise", args, {"dimensions": dims, "type": node.noise_type,
+                                                "normalize": bool(node.normalize),
+                                                "color": bool(colour is not None and colour.is_linked)})
+            return reg
+
+        reg = self._once(node, build)
         return reg + 1 if name == "Color" else reg
 
     def _n_ShaderNodeTexVoronoi(self, node, sock, name, feeds):
         # Cycles svm_node_tex_voronoi (lightcuts_core.voronoi): the Vector
         # (Generated when unlinked) and W times Scale; feature, metric,
         # fractal Detail and Normalize as the node has them
-        dims = {"1D": 1, "2D": 2, "3D": 3, "4D": 4}[node.voronoi_dimensions]
-        vector = self.vector_or(node, "Vector", "generated") if dims > 1 else [0.0, 0.0, 0.0]
-        args = [vector] + [self._enabled_input(node, key, default) for key, default in (
-            ("W", 0.0), ("Scale", 5.0), ("Detail", 0.0), ("Roughness", 0.5), ("Lacunarity", 2.0),
-            ("Smoothness", 1.0), ("Exponent", 0.5), ("Randomness", 1.0))]
-        reg = self.emit("tex_voronoi", args, {"dimensions": dims, "feature": node.feature, "metric": node.distance,
-                                              "normalize": bool(node.normalize)})
+        def build():
+            dims = {"1D": 1, "2D": 2, "3D": 3, "4D": 4}[node.voronoi_dimensions]
+            vector = self.vector_or(node, "Vector", "generated") if dims > 1 else [0.0, 0.0, 0.0]
+            args = [vector] + [self._enabled_input(node, key, default) for key, default in (
+                ("W", 0.0), ("Scale", 5.0), ("Detail", 0.0), ("Roughness", 0.5), ("Lacunarity", 2.0),
+                ("Smoothness", 1.0), ("Exponent", 0.5), ("Randomness", 1.0))]
+            reg = self.emit("tex_voronoi", args, {"dimensions": dims, "feature": node.feature, "metric": node.distance,
+                                                  "normalize": bool(node.normalize)})
+            return reg
+
+        reg = self._once(node, build)
         return reg + {"Distance": 0, "Color": 1, "Position": 2, "W": 3, "Radius": 4}[name]
 
     def _n_ShaderNodeTexWave(self, node, sock, name, feeds):
         # Cycles svm_node_tex_wave (lightcuts_core.wave): the Vector (Generated
         # when unlinked) times Scale; Color is the Fac in all three channels
-        args = [self.vector_or(node, "Vector", "generated")] + [
-            self._enabled_input(node, key, default) for key, default in (
-                ("Scale", 5.0), ("Distortion", 0.0), ("Detail", 2.0), ("Detail Scale", 1.0),
-                ("Detail Roughness", 0.5), ("Phase Offset", 0.0))]
-        reg = self.emit("tex_wave", args, {"wave_type": node.wave_type, "bands_direction": node.bands_direction,
-                                           "rings_direction": node.rings_direction, "profile": node.wave_profile})
+        def build():
+            args = [self.vector_or(node, "Vector", "generated")] + [
+                self._enabled_input(node, key, default) for key, default in (
+                    ("Scale", 5.0), ("Distortion", 0.0), ("Detail", 2.0), ("Detail Scale", 1.0),
+                    ("Detail Roughness", 0.5), ("Phase Offset", 0.0))]
+            reg = self.emit("tex_wave", args, {"wave_type": node.wave_type, "bands_direction": node.bands_direction,
+                                               "rings_direction": node.rings_direction, "profile": node.wave_profile})
+            return reg
+
+        reg = self._once(node, build)
         return reg if name == "Color" else reg + 1
 
     def _n_ShaderNodeTexMagic(self, node, sock, name, feeds):
         # Cycles svm_node_tex_magic (lightcuts_core.magic): the Vector
         # (Generated when unlinked), Scale inside the sines, Depth rounds
-        reg = self.emit("tex_magic", [self.vector_or(node, "Vector", "generated"),
-                                      self._enabled_input(node, "Scale", 5.0),
-                                      self._enabled_input(node, "Distortion", 1.0)],
-                        {"depth": int(node.turbulence_depth)})
+        def build():
+            reg = self.emit("tex_magic", [self.vector_or(node, "Vector", "generated"),
+                                          self._enabled_input(node, "Scale", 5.0),
+                                          self._enabled_input(node, "Distortion", 1.0)],
+                            {"depth": int(node.turbulence_depth)})
+            return reg
+
+        reg = self._once(node, build)
         return reg if name == "Color" else reg + 1
 
     def _n_ShaderNodeTexBrick(self, node, sock, name, feeds):
         # Cycles svm_node_tex_brick (lightcuts_core.brick): the Vector
         # (Generated when unlinked) times Scale; Offset / Squash and their
         # frequencies are the node's settings
-        v = 'vector'
-        args = [self.vector_or(node, "Vector", "generated"), self.input(node, "Color1", v),
-                self.input(node, "Color2", v), self.input(node, "Mortar", v)] + [
-            self._enabled_input(node, key, default) for key, default in (
-                ("Scale", 5.0), ("Mortar Size", 0.02), ("Mortar Smooth", 0.1), ("Bias", 0.0),
-                ("Brick Width", 0.5), ("Row Height", 0.25))]
-        reg = self.emit("tex_brick", args, {"offset": float(node.offset),
-                                            "offset_frequency": int(node.offset_frequency),
-                                            "squash": float(node.squash),
-                                            "squash_frequency": int(node.squash_frequency)})
+        def build():
+            v = 'vector'
+            args = [self.vector_or(node, "Vector", "generated"), self.input(node, "Color1", v),
+                    self.input(node, "Color2", v), self.input(node, "Mortar", v)] + [
+                self._enabled_input(node, key, default) for key, default in (
+                    ("Scale", 5.0), ("Mortar Size", 0.02), ("Mortar Smooth", 0.1), ("Bias", 0.0),
+                    ("Brick Width", 0.5), ("Row Height", 0.25))]
+            reg = self.emit("tex_brick", args, {"offset": float(node.offset),
+                                                "offset_frequency": int(node.offset_frequency),
+                                                "squash": float(node.squash),
+                                                "squash_frequency": int(node.squash_frequency)})
+            return reg
+
+        reg = self._once(node, build)
         return reg if name == "Color" else reg + 1
+
+    def _once(self, node, build) -> int:
+        """The first output register of node's op, emitted by build() once
+        per node and group path (its outputs are read from one evaluation)."""
+        key = (tuple(g.as_pointer() for g in self.path), node.as_pointer())
+        if key not in self.shared:
+            self.shared[key] = build()
+        return self.shared[key]
 
     def _enabled_input(self, node, key, default):
         """A float input's argument, or [default] where the node's settings

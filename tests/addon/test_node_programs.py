@@ -355,3 +355,24 @@ def test_object_info_is_each_objects_own(empty_scene, shared_mesh):
         mine = np.array([n == ob.name for n in names])
         want = list(ob.color) + [ob.pass_index, _hash_uint2(_hash_string(ob.name), 0) / 0xFFFFFFFF]
         np.testing.assert_allclose(rows[mine].reshape(-1, 6), np.broadcast_to(np.float32(want), (6, 6)), atol=1e-6)
+
+
+def test_a_texture_read_twice_is_evaluated_once(addon):
+    """A Noise Texture whose Fac and Color both feed the material: one
+    tex_noise operation, both outputs read from it (as Cycles' one SVM
+    node), and a Voronoi's Distance and Color likewise."""
+    from lightcuts_addon.export.nodes import build_program
+    mat, nt, bsdf = _material("NoiseTwice")
+    noise = nt.nodes.new('ShaderNodeTexNoise')
+    cells = nt.nodes.new('ShaderNodeTexVoronoi')
+    mix = nt.nodes.new('ShaderNodeMix')
+    mix.data_type = 'RGBA'
+    nt.links.new(noise.outputs[0], mix.inputs[0])
+    nt.links.new(noise.outputs["Color"], mix.inputs[6])
+    nt.links.new(cells.outputs["Color"], mix.inputs[7])
+    nt.links.new(cells.outputs["Distance"], bsdf.inputs["Roughness"])
+    nt.links.new(mix.outputs[2], bsdf.inputs["Color"])
+    from lightcuts_addon.export.nodes import TextureTable
+    program = build_program(mat, TextureTable())[0]
+    kinds = [op.kind for op in program.ops]
+    assert kinds.count("tex_noise") == 1 and kinds.count("tex_voronoi") == 1, kinds

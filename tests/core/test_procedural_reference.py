@@ -1,0 +1,60 @@
+"""The procedural textures evaluated per hit (Noise, Voronoi, Magic, Wave,
+Brick: lightcuts_core.noise, .voronoi, .magic, .wave, .brick) share the
+shading of the exact reference and of Lightcuts: at error 0 both images
+agree to float precision, per-pixel and block cuts, on a floor whose
+colour is a Brick of a Noise colour, a Voronoi colour and a Magic mortar
+on Object coordinates (no UV map read)."""
+
+import numpy as np
+import pytest
+
+from lightcuts_core import shader_nodes as sn
+from lightcuts_core import testscenes
+from lightcuts_core.render import Renderer
+from lightcuts_core.settings import RenderSettings
+
+
+def _procedural_scene():
+    scene = testscenes.room_with_mixed_lights(width=48, height=36)
+    scene.corner_attributes = {"object": scene.tri_vertices.copy()}
+    ops = [sn.Op("attribute", 0, [], {"name": "object"}),
+           sn.Op("tex_noise", 1, [0, [0.0], [2.0], [3.5], [0.6], [2.0], [0.0], [1.0], [0.3]],
+                 {"dimensions": 3, "type": "FBM", "normalize": True, "color": True}),
+           sn.Op("tex_voronoi", 3, [0, [0.0], [1.5], [0.0], [0.5], [2.0], [1.0], [0.5], [1.0]],
+                 {"dimensions": 3, "feature": "F1", "metric": "EUCLIDEAN", "normalize": False}),
+           sn.Op("tex_magic", 8, [0, [1.0], [1.2]], {"depth": 3}),
+           sn.Op("tex_wave", 10, [0, [0.8], [1.0], [2.0], [1.0], [0.5], [0.0]],
+                 {"wave_type": "RINGS", "bands_direction": "X", "rings_direction": "SPHERICAL", "profile": "SIN"}),
+           sn.Op("tex_brick", 12, [0, 2, 4, 8, [1.2], [0.03], [0.2], [0.0], [0.5], [0.25]],
+                 {"offset": 0.5, "offset_frequency": 2, "squash": 1.0, "squash_frequency": 2}),
+           sn.Op("bsdf_diffuse", 14, [12, None])]
+    prog = sn.Program(ops, 15, 14, ["object"], []).check()
+    progs = [""] * scene.mat_diffuse.shape[0]
+    progs[0] = prog.to_json()
+    scene.mat_program = tuple(progs)
+    scene.textures = []
+    return scene.validate()
+
+
+@pytest.mark.parametrize("block", [False, True])
+def test_error_zero_equals_reference_with_procedural_textures(block):
+    scene = _procedural_scene()
+    renderer = Renderer(scene)
+    try:
+        ref = renderer.render(RenderSettings(reference=True, processes=False))
+        exact = renderer.render(RenderSettings(error=0.0, max_cut=10 ** 7, block_cuts=block,
+                                               visibility_grid=False, processes=False))
+    finally:
+        renderer.close()
+    np.testing.assert_allclose(exact.radiance, ref.radiance, rtol=2e-5, atol=1e-7)
+    # the material's colour varies over its triangles (the textures are read, not one colour)
+    rows = np.flatnonzero(scene.tri_material == 0)
+    assert rows.size
+    rng = np.random.default_rng(0)
+    bary = rng.dirichlet(np.ones(3), 2000).astype(np.float32)                 # points on its triangles
+    tri = scene.tri_vertices[rows[rng.integers(0, rows.size, 2000)]]
+    centres = np.einsum("pc,pcj->pj", bary, tri).astype(np.float32)
+    up = np.tile(np.array([[0, 0, 1.0]], np.float32), (len(centres), 1))
+    ctx = sn.Context(len(centres), centres, up, up, up, None, lambda name: centres if name == "object" else None)
+    albedo = sn.evaluate(sn.Program.from_json(scene.mat_program[0]), ctx).diffuse
+    assert albedo.std(axis=0).max() > 0.1, albedo.std(axis=0)
