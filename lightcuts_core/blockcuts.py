@@ -27,8 +27,8 @@ invisible from every grid cell of the block's points (up to BLOCK_CELLS).
 
 Points are processed in Morton (Z) order of their pixel coordinates, so every
 quadtree block is a contiguous run of points (where a normal map's ridges
-spread a block's normals, its points are grouped by normal instead and it
-starts as its four quarters: _normal_groups); per-point estimates M*G*V of a
+spread a window's normals, its points are grouped by normal instead:
+_normal_groups); per-point estimates M*G*V of a
 block's cut node live in a pool, block-contiguous, and a quadrant's slice is
 a sub-slice of its parent's. Every point's cut sum (its radiance) is kept up
 to date at each refinement, exactly in float64 (LightForest.intensity64); its luminance is
@@ -251,43 +251,46 @@ def _material_scale(points, idx, rows, single):
     return s.astype(np.float32)
 
 
-# A window of four blocks or a block whose shading normals spread wider
-# than this (its normals' bounding cone's half-angle) is grouped by normal
-# (_normal_groups).
+# A window of four blocks whose shading normals spread wider than this (its
+# normals' bounding cone's half-angle) is grouped by normal (_normal_groups).
 NORMAL_GROUP_DEG = 8.0
-# Which blocks whose normals spread are grouped by themselves and start as
-# their four quarters (_normal_groups): "mapped", those with a normal- or
-# bump-mapped point (ShadingPoints.mapped); "all", every one; None, none:
-# every window as in sessions 11-14, the default: the quarters take the
-# normal map's extra shadow rays from +10.5% to +0.9% over plain nodes but
-# cost as many block bounds, and the CPU is not lower (docs/MATERIALS.md,
-# "Cost", session 15; tools/bench/bench_textures.py --compare-groups,
-# bench_interior_materials.py --compare-groups, bench_normal_groups.py).
-NORMAL_GROUP_QUARTERS = None
 
 
-def _key_groups(morton, normal, shift, eligible):
-    """One grouping pass of _normal_groups over the units morton >> shift
-    (cells of side 2^(shift / 2)) of points with sorted Morton codes morton
-    (P,) and shading normals normal (P,3): the units where eligible (P,)
-    bool holds at their first point, of more than 4 points, whose normals'
-    cone (_cone_of) is wider than NORMAL_GROUP_DEG, get their points
-    ordered by their normal's offset along the main axis of the normals'
-    spread (the principal axis of their components in the plane normal to
-    the cone's axis), cut in four quarters of that order, each quarter in
-    Morton order, and codes that are the unit's followed by the point's
-    rank in that order (scaled to the unit's 2^shift codes: its top 2 bits
-    are the quarter). Returns (codes (P,), regroup (P,) the permutation,
-    wide (P,) bool: the point's unit is regrouped); other units keep their
-    codes and order."""
+def _normal_groups(morton, normal, top):
+    """The blocks of a ridged or bumped surface grouped by normal instead
+    of by pixel: (codes (P,) int64 ascending, regroup (P,) the permutation
+    of the points) for points with sorted Morton codes morton (P,) of their
+    pixels and shading normals normal (P,3), blocks of side 2^top (top >= 1).
+
+    Each window of four blocks (side 2^(top+1): the units morton >> shift,
+    shift = 2 (top + 1)) of more than 4 points whose normals' cone
+    (_cone_of) is wider than NORMAL_GROUP_DEG -- a normal map's ridges, a
+    room's edges and corners, a curved object -- gets its points ordered by
+    their normal's offset along the main axis of the normals' spread (the
+    principal axis of their components in the plane normal to the cone's
+    axis), cut in four blocks of that order, each block in Morton order,
+    and codes that are the window's followed by the point's rank in that
+    order (scaled to the window's 2^shift codes: its top 2 bits are the
+    block) (session 11); other windows keep their codes and order. A
+    block's bounds are over its points whichever they are (box, cones,
+    albedos), so the grouping changes cuts, not the guarantee.
+
+    Why (docs/PERFORMANCE.md, "Per-hit materials' cost"; docs/MATERIALS.md,
+    "Cost"): a normal map's ridges every few pixels widen every 4x4 block's
+    normal cone to their full tilt and spread its points' estimates, so its
+    cut refines to the darkest point's threshold under a loose bound.
+    Grouped by normal, each block's points spread about a quarter as wide.
+    (Blocks started as their four quarters grouped by normal were measured
+    and lost: docs/MATERIALS.md, "Cost".)"""
+    shift = 2 * (top + 1)
     n_points = morton.size
     window = morton >> shift
     w_start = np.flatnonzero(np.r_[True, window[1:] != window[:-1]])
     counts = np.diff(np.r_[w_start, n_points])
     axis, cos = _cone_of(normal, w_start)
-    wide = (cos < np.float32(np.cos(np.radians(NORMAL_GROUP_DEG)))) & (counts > 4) & eligible[w_start]
+    wide = (cos < np.float32(np.cos(np.radians(NORMAL_GROUP_DEG)))) & (counts > 4)
     if not wide.any():
-        return morton, np.arange(n_points), np.zeros(n_points, bool)
+        return morton, np.arange(n_points)
     w_of = np.repeat(np.arange(w_start.size), counts)
     # the normals' components (x, y) in a frame (t1, t2) normal to the cone's axis
     a = axis.astype(np.float64)
@@ -313,62 +316,9 @@ def _key_groups(morton, normal, shift, eligible):
     regroup = np.lexsort((index, np.where(wide[w_of], quarter, 0), w_of))
     scaled_rank = (rank << shift) // counts[w_of]  # (< 2^shift; its top 2 bits = the quarter)
     codes = np.where(wide[w_of], (window << shift) | scaled_rank, morton[regroup])
-    return codes, regroup, wide[w_of][regroup]
+    return codes, regroup
 
 
-def _normal_groups(morton, normal, top, mapped=None):
-    """The blocks of a ridged or bumped surface grouped by normal instead
-    of by pixel: (codes (P,) int64 ascending, regroup (P,) the permutation
-    of the points, quarters (P,) bool: the point's block starts as its four
-    quarters) for points with sorted Morton codes morton (P,) of their
-    pixels, shading normals normal (P,3) and mapped (P,) bool or None (the
-    normal or bump maps' points, ShadingPoints.mapped), blocks of side
-    2^top (top >= 1); _key_groups does the grouping.
-
-    With NORMAL_GROUP_QUARTERS "mapped" (off by default: below), a block
-    with a mapped point whose normals spread (NORMAL_GROUP_DEG) is cut in
-    four quarters by normal, at level top - 1 of its codes, each a
-    quarter of its points whose normals spread a quarter as wide, and
-    starts as those (BlockCuts.start: a cut each). Any other window of four
-    blocks (side 2^(top+1)) whose normals spread -- with no such block: a
-    room's edges and corners, a curved object -- is cut in four blocks by
-    normal, at level top (session 11). A block's bounds are over its points
-    whichever they are (box, cones, albedos), so the grouping changes cuts,
-    not the guarantee.
-
-    Why (docs/PERFORMANCE.md, "Per-hit materials' cost"; docs/MATERIALS.md,
-    "Cost"): a normal map's ridges every few pixels widen every 4x4 block's
-    normal cone to their full tilt and spread its points' estimates, so its
-    cut refines to the darkest point's threshold under a loose bound. Cut
-    in four blocks of a window, the groups spread over 8 x 8 pixels and
-    kept 15.2 shadow rays per pixel over the plain nodes' blocks
-    (bench_textures' room textured, Glossy Samples 0: 160.4 against
-    145.2); a block's quarters keep 1.3 (146.5) but
-    evaluate 2.3x the block bounds (1.56 M pairs against 0.67 M), about
-    what the rays saved cost, so the CPU is not lower (textured against
-    the windows in the same round: +3% median of 5, the noise +-8%). Not
-    on by default; kept for the measurement. "mapped": the quarters only
-    where a normal or bump map spreads the normals (not at a room's edges:
-    the conference has none mapped)."""
-    n_points = morton.size
-    everywhere = np.ones(n_points, bool)
-    if NORMAL_GROUP_QUARTERS == "all":
-        mapped = everywhere
-    if NORMAL_GROUP_QUARTERS is None or mapped is None or not mapped.any():
-        return _key_groups(morton, normal, 2 * (top + 1), everywhere)[:2] + (np.zeros(n_points, bool),)
-    block = morton >> (2 * top)
-    b_start = np.flatnonzero(np.r_[True, block[1:] != block[:-1]])
-    b_mapped = np.repeat(np.logical_or.reduceat(mapped, b_start), np.diff(np.r_[b_start, n_points]))
-    b_codes, b_regroup, quarters = _key_groups(morton, normal, 2 * top, b_mapped)
-    # (windows with a block in quarters: their other blocks stay as they are)
-    window = morton >> (2 * (top + 1))
-    w_start = np.flatnonzero(np.r_[True, window[1:] != window[:-1]])
-    w_counts = np.diff(np.r_[w_start, n_points])
-    by_blocks = np.repeat(np.logical_or.reduceat(quarters, w_start), w_counts)
-    w_codes, w_regroup, _ = _key_groups(morton, normal, 2 * (top + 1), ~by_blocks)
-    # (each pass permutes within its own units and leaves the others' points in place)
-    # (quarters is in the blocks' pass's order, the same as the windows' where it is set)
-    return np.where(by_blocks, b_codes, w_codes), np.where(by_blocks, b_regroup, w_regroup), quarters
 
 
 # A GGX block whose mirror-direction cone is wider than this fraction of its
@@ -925,28 +875,17 @@ class BlockCuts(CutRefinement):
             morton = _morton2(xy[:, 0], xy[:, 1])
             order = np.argsort(morton, kind="stable")
             morton = morton[order]
-            wide = None
             if top > 0:  # (ridged or bumped normals: their blocks grouped by normal)
-                mapped = self.points.mapped
-                morton, regroup, wide = _normal_groups(morton, self.points.normal[order], top,
-                                                       None if mapped is None else mapped[order])
+                morton, regroup = _normal_groups(morton, self.points.normal[order], top)
                 order = order[regroup]
             self.order, self.morton = order, morton
             self.pts = pts = self.points.take(order)
             cells = self.visibility.cell_of(pts.position) if self.visibility is not None else None
             self.groups = groups = _Groups(pts, morton, cells)
             code = morton >> (2 * top)
-            new_run = code[1:] != code[:-1]
-            if wide is not None and wide.any():
-                # (a block grouped by normal starts as its four quarters, level top - 1)
-                quarter = morton >> (2 * (top - 1))
-                new_run |= wide[1:] & (quarter[1:] != quarter[:-1])
-            run_start = np.flatnonzero(np.r_[True, new_run])
+            run_start = np.flatnonzero(np.r_[True, code[1:] != code[:-1]])
             run_end = np.r_[run_start[1:], n_points]
             level = np.full(run_start.size, top)
-            if wide is not None:
-                level[wide[run_start]] = top - 1
-                code = np.where(wide, morton >> (2 * (top - 1)), code)
             if top > 0 and WIDE_MIRROR_START is not None:
                 # (GGX blocks whose mirror cone is wide for their lobe: their points)
                 run_start, run_end, level = _wide_mirror_points(pts, run_start, run_end, level)

@@ -242,47 +242,34 @@ def ridged():
     renderer.close()
 
 
-@pytest.mark.parametrize("quarters", [None, "mapped"])
-def test_normal_mapped_blocks_keep_the_guarantee(ridged, monkeypatch, quarters):
-    """Blocks of a ridged surface grouped by normal (blockcuts._normal_groups;
-    by default windows cut in four blocks, with NORMAL_GROUP_QUARTERS
-    "mapped" blocks started as their four quarters): every pixel within its
-    cut's bound, and error 0 is the exact reference."""
+def test_normal_mapped_blocks_keep_the_guarantee(ridged, monkeypatch):
+    """Blocks of a ridged surface grouped by normal (blockcuts._normal_groups:
+    windows of four blocks cut in four blocks by normal): every pixel within
+    its cut's bound, and error 0 is the exact reference."""
     from lightcuts_core import blockcuts as bc
     renderer, reference = ridged
-    regrouped, quartered = [], []
+    regrouped = []
     groups = bc._normal_groups
 
-    def spy(morton, normal, top, mapped=None):
-        codes, regroup, wide = groups(morton, normal, top, mapped)
+    def spy(morton, normal, top):
+        codes, regroup = groups(morton, normal, top)
         regrouped.append(int((regroup != np.arange(regroup.size)).sum()))
-        quartered.append(int(wide.sum()))
-        return codes, regroup, wide
+        return codes, regroup
 
     monkeypatch.setattr(bc, "_normal_groups", spy)
-    monkeypatch.setattr(bc, "NORMAL_GROUP_QUARTERS", quarters)
     assert_within_cut_bound(renderer.render(_block("default", max_cut=10 ** 7, processes=False)), reference)
     exact = renderer.render(_block("default", error=0.0, max_cut=10 ** 7, processes=False))
     np.testing.assert_allclose(exact.radiance, reference.radiance, rtol=1e-5,
                                atol=1e-6 * reference.radiance.max())
     assert min(regrouped) > 0.5 * 48 * 36  # (most points' blocks are by normal)
-    if quarters is None:
-        assert max(quartered) == 0
-    else:
-        assert min(quartered) > 0.5 * 48 * 36  # (most blocks start as their four quarters)
 
 
-def test_ridged_blocks_are_grouped_by_normal(monkeypatch):
-    """_normal_groups on two 8x8 windows (blocks of 4x4): the flat one's
-    blocks keep their Morton codes; each block of the ridged one (normals
-    tilted +-22 degrees, a ridge every 2.7 pixels) is cut in four quarters
-    of 4 points (the cells of level 1 of its codes), each in Morton order,
-    whose normals spread at most 0.4 times as wide as the block's 2x2
-    Morton cells' do, when its points are mapped (a normal map's); the
-    points of those blocks are marked as starting in quarters
-    (NORMAL_GROUP_QUARTERS "mapped"). Unmapped, or by default, the ridged
-    window is cut in four blocks by normal (session 11) and no block starts
-    in quarters."""
+def test_ridged_blocks_are_grouped_by_normal():
+    """_normal_groups on two 8x8 windows (blocks of 4x4): the flat one
+    keeps its Morton codes and order; the ridged one (normals tilted +-22
+    degrees, a ridge every 2.7 pixels) is cut in four blocks of 16 points
+    by normal (points move between blocks), each in Morton order, whose
+    normals spread at most 0.4 times as wide as the Morton blocks' do."""
     from lightcuts_core import blockcuts as bc
     y, x = np.divmod(np.arange(128), 8)
     x = x + 8 * (y >= 8)
@@ -293,35 +280,29 @@ def test_ridged_blocks_are_grouped_by_normal(monkeypatch):
     tilt = np.radians(22.0) * np.sin(2 * np.pi * (x + 0.37 * y) / 2.7)  # a ridge every 2.7 pixels
     normal = np.stack([np.sin(tilt), np.zeros_like(tilt), np.cos(tilt)], 1).astype(np.float32)
     normal[x < 8] = [0, 0, 1]                            # the first window flat
-    off = bc._normal_groups(morton, normal, 2, mapped=x >= 8)   # (the default: NORMAL_GROUP_QUARTERS None)
-    monkeypatch.setattr(bc, "NORMAL_GROUP_QUARTERS", "mapped")
-    unmapped = bc._normal_groups(morton, normal, 2)
-    for a, b in zip(off, unmapped):
-        np.testing.assert_array_equal(a, b)
-    assert not unmapped[2].any()
-    assert np.all(unmapped[1][:64] == np.arange(64)) and np.any(unmapped[1][64:] != np.arange(64, 128))
-    assert np.any((unmapped[1][64:] >> 4) != (np.arange(64, 128) >> 4))  # (points moved between blocks)
-    codes, regroup, wide = bc._normal_groups(morton, normal, 2, mapped=x >= 8)
+    codes, regroup = bc._normal_groups(morton, normal, 2)
     assert np.all(np.diff(codes) >= 0)
     assert sorted(regroup) == list(range(128))
     np.testing.assert_array_equal(codes[:64], morton[:64])
     np.testing.assert_array_equal(regroup[:64], np.arange(64))
-    assert not wide[:64].any() and wide[64:].all()
-    np.testing.assert_array_equal(codes >> 4, morton >> 4)  # (each block keeps its points)
+    np.testing.assert_array_equal(codes >> 6, morton >> 6)  # (each window keeps its points)
+    assert np.any((regroup[64:] >> 4) != (np.arange(64, 128) >> 4))  # (points moved between blocks)
+    block = codes[64:] >> 4
+    assert np.all(np.bincount(block - block[0]) == 16)
 
     def half_angles(n, codes):
-        cell = codes >> 2
+        cell = codes >> 4
         starts = np.flatnonzero(np.r_[True, cell[1:] != cell[:-1]])
         _, cos = bc._cone_of(n, starts)
         return np.degrees(np.arccos(np.minimum(cos, 1)))
 
-    morton_cells = half_angles(normal[64:], morton[64:])
+    morton_blocks = half_angles(normal[64:], morton[64:])
     grouped = half_angles(normal[regroup][64:], codes[64:])
-    assert grouped.size == morton_cells.size == 16
-    assert np.median(morton_cells) > 10 and grouped.max() < 0.4 * np.median(morton_cells)
-    # each quarter in Morton order of its pixels
-    for g in range(16):
-        rows = regroup[64 + 4 * g: 68 + 4 * g]
+    assert grouped.size == morton_blocks.size == 4
+    assert np.min(morton_blocks) > 10 and grouped.max() < 0.4 * np.min(morton_blocks)
+    # each block in Morton order of its pixels
+    for g in range(4):
+        rows = regroup[64 + 16 * g: 80 + 16 * g]
         assert np.all(np.diff(morton[rows]) > 0)
 
 

@@ -10,17 +10,12 @@ output by the interpolated normal (a Geometry Normal), so the textures, the
 normal / bump maps and their nodes are what differs.
 
     .venv/bin/python tools/bench/bench_interior_materials.py [--size 160x120] [--repeat 2] [--block-cuts on,off]
-        [--compare-groups]
 
 Prints per render: process CPU (best of --repeat, the variants
 interleaved, their order reversed every other round), cut mean, shadow rays per pixel, and the overhead against
 plain nodes (block cuts; and with --block-cuts on,off also with a cut per
 pixel: the cut growth that the image itself asks for), and textured
 against plain nodes of the same round (median and range over the rounds).
---compare-groups: with block cuts, both renders also with each
-normal-mapped block whose normals spread started as its four quarters
-(blockcuts.NORMAL_GROUP_QUARTERS "mapped"; the default is None), named
-"..., quarters", the four interleaved in each round.
 """
 
 from __future__ import annotations
@@ -95,15 +90,12 @@ def main(argv=None):
     ap.add_argument("--size", default="160x120")
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--block-cuts", default="on", help="comma-separated on/off")
-    ap.add_argument("--compare-groups", action="store_true",
-                    help="with block cuts, also NORMAL_GROUP_QUARTERS 'mapped'")
     args = ap.parse_args(argv)
     import lightcuts_addon
     try:
         lightcuts_addon.register()
     except ValueError:
         pass
-    from lightcuts_core import blockcuts
     from lightcuts_core.render import Renderer
     w, h = (int(v) for v in args.size.split("x"))
     scene, engine_settings = bench_glossy.export(w, h)
@@ -113,42 +105,31 @@ def main(argv=None):
     scenes = {"plain nodes": plain, "textured": scene}
     modes = [m.strip() == "on" for m in args.block_cuts.split(",") if m.strip()]
     renderers = {name: Renderer(sc, threads=1) for name, sc in scenes.items()}
-    # (name, scene, NORMAL_GROUP_QUARTERS)
-    default_groups = blockcuts.NORMAL_GROUP_QUARTERS
-    variants = [(name, name, default_groups) for name in scenes]
     try:
         for mode in modes:
             settings = dataclasses.replace(engine_settings, processes=False, threads=1, glossy_samples=0,
                                            visibility_grid=False, block_cuts=mode)
-            runs = variants + ([(name + ", quarters", name, "mapped") for name in scenes]
-                               if mode and args.compare_groups else [])
-            cpu, stats = {n: [] for n, _, _ in runs}, {}
+            runs = list(scenes)
+            cpu, stats = {n: [] for n in runs}, {}
             for round_ in range(args.repeat):
                 # interleaved (the machine's load drifts), the order reversed every other round
-                for name, sc, quarters in (runs if round_ % 2 == 0 else runs[::-1]):
-                    blockcuts.NORMAL_GROUP_QUARTERS = quarters
-                    try:
-                        c0 = time.process_time()
-                        res = renderers[sc].render(settings)
-                        cpu[name].append(time.process_time() - c0)
-                    finally:
-                        blockcuts.NORMAL_GROUP_QUARTERS = default_groups
+                for name in (runs if round_ % 2 == 0 else runs[::-1]):
+                    c0 = time.process_time()
+                    res = renderers[name].render(settings)
+                    cpu[name].append(time.process_time() - c0)
                     stats[name] = res.stats
             best = {n: min(c) for n, c in cpu.items()}
-            for name, _, _ in runs:
+            for name in runs:
                 s = stats[name]
                 print(f"block cuts {'on' if mode else 'off'}, {name}: {best[name]:.2f} CPU s "
                       f"({100 * (best[name] - best['plain nodes']) / best['plain nodes']:+.1f}% against plain nodes), "
                       f"cut mean {s.cut_mean:.1f}, shadow rays/px {s.shadow_rays_per_pixel:.1f}; every run "
                       + ", ".join(f"{c:.2f}" for c in cpu[name]), flush=True)
             # the two renders of a round are the closest in time: their ratio, median and range over the rounds
-            for tail in ("", ", quarters"):
-                if "textured" + tail not in cpu:
-                    continue
-                ratio = [t / p - 1 for t, p in zip(cpu["textured" + tail], cpu["plain nodes" + tail])]
-                print(f"block cuts {'on' if mode else 'off'}{tail}, textured against plain nodes of the same round, "
-                      f"median (range) of {args.repeat}: {100 * statistics.median(ratio):+.1f}% "
-                      f"({100 * min(ratio):+.1f}% to {100 * max(ratio):+.1f}%)", flush=True)
+            ratio = [t / p - 1 for t, p in zip(cpu["textured"], cpu["plain nodes"])]
+            print(f"block cuts {'on' if mode else 'off'}, textured against plain nodes of the same round, "
+                  f"median (range) of {args.repeat}: {100 * statistics.median(ratio):+.1f}% "
+                  f"({100 * min(ratio):+.1f}% to {100 * max(ratio):+.1f}%)", flush=True)
     finally:
         for r in renderers.values():
             r.close()

@@ -10,7 +10,7 @@ against the same node programs with the plain colours and no normal map
 the textures, the normal map and their nodes differ).
 
     .venv/bin/python tools/bench/bench_textures.py [--width 320 --height 240] [--lights 1000] [--repeat 2] [--split]
-        [--threads N] [--glossy-samples N] [--per-pixel] [--skip-plain] [--counts] [--compare-groups]
+        [--threads N] [--glossy-samples N] [--per-pixel] [--skip-plain] [--counts]
 
 (--split: also textures only and the normal map only; --threads: tile
 threads, default one per core; --glossy-samples: RenderSettings.glossy_samples,
@@ -21,12 +21,7 @@ sizes are what the image itself asks for: what block cuts add on top is
 their bounds' and splits' doing; --skip-plain: not the plain scene (the
 overheads against plain nodes only); --counts: the first round's pairs
 of the single-point bounds (bounds.error_bound) and of the block bounds
-(blockcuts.group_upper_bound_mg), counted in wrappers; --compare-groups:
-also plain nodes, textured and the normal map only (with --split) with
-each normal-mapped block whose normals spread started as its four
-quarters grouped by normal (blockcuts.NORMAL_GROUP_QUARTERS "mapped"; the
-default, None, cuts such windows of four blocks in four blocks), named
-"..., quarters", interleaved with the others.) Every render uses
+(blockcuts.group_upper_bound_mg), counted in wrappers.) Every render uses
 the same settings (block cuts, visibility grid off so no cache is
 involved, worker processes off: the shading points are made in this
 process either way). The times are the render's wall times and process
@@ -219,8 +214,6 @@ def main(argv=None):
                     help="not the plain scene (overheads against plain nodes only)")
     ap.add_argument("--counts", action="store_true",
                     help="count the first round's single-point and block bound pairs")
-    ap.add_argument("--compare-groups", action="store_true",
-                    help="also plain nodes, textured and normal map only with NORMAL_GROUP_QUARTERS 'mapped'")
     args = ap.parse_args(argv)
     extra = {} if args.glossy_samples is None else {"glossy_samples": args.glossy_samples}
     settings = RenderSettings(visibility_grid=False, processes=False, threads=args.threads, **extra)
@@ -228,18 +221,13 @@ def main(argv=None):
     names = list(VARIANTS)[:3] + (list(VARIANTS)[3:] if args.split else [])
     if args.skip_plain:
         names.remove("plain")
-    default_groups = blockcuts.NORMAL_GROUP_QUARTERS
-    runs = {name: (name, settings, default_groups) for name in names}
+    runs = {name: (name, settings) for name in names}
     if args.per_pixel:
         for name in ("plain nodes", "normal map only"):
-            runs[name + ", per pixel"] = (name, per_pixel, default_groups)
+            runs[name + ", per pixel"] = (name, per_pixel)
         names += [name + ", per pixel" for name in ("plain nodes", "normal map only")]
-    if args.compare_groups:
-        for name in [n for n in ("plain nodes", "textured", "normal map only") if n in names]:
-            runs[name + ", quarters"] = (name, settings, "mapped")
-            names.append(name + ", quarters")
     scenes = {}
-    for name in dict.fromkeys(variant for variant, _, _ in runs.values()):
+    for name in dict.fromkeys(variant for variant, _ in runs.values()):
         scene = testscenes.room_with_point_lights(args.lights, args.width, args.height)
         scenes[name] = scene if VARIANTS[name] is None else textured(scene, *VARIANTS[name])
     # interleaved (plain, plain nodes, textured, ...): the machine's load drifts
@@ -247,17 +235,13 @@ def main(argv=None):
     counts = {}
     for round_ in range(args.repeat):
         for name in (names if round_ % 2 == 0 else names[::-1]):
-            variant, run_settings, quarters = runs[name]
-            blockcuts.NORMAL_GROUP_QUARTERS = quarters
-            try:
-                if args.counts and round_ == 0:
-                    with _Counting() as count:
-                        t, spent, result, cpu = timed_render(scenes[variant], run_settings, 1)
-                    counts[name] = count
-                else:
+            variant, run_settings = runs[name]
+            if args.counts and round_ == 0:
+                with _Counting() as count:
                     t, spent, result, cpu = timed_render(scenes[variant], run_settings, 1)
-            finally:
-                blockcuts.NORMAL_GROUP_QUARTERS = default_groups
+                counts[name] = count
+            else:
+                t, spent, result, cpu = timed_render(scenes[variant], run_settings, 1)
             cpus[name].append(cpu)
             if name not in best or t < best[name][0]:
                 best[name] = (t, spent, result)
@@ -280,13 +264,6 @@ def main(argv=None):
           + ", ".join(f"{name} {_pct(statistics.median(r))} ({_pct(min(r))} to {_pct(max(r))})"
                       for name in names if name != "plain nodes" and not name.endswith("per pixel")
                       for r in [[c / b - 1 for c, b in zip(cpus[name], base_cpu)]]))
-    if args.compare_groups:
-        old_base = cpus["plain nodes, quarters"]
-        print(f"quarters against plain nodes with quarters, same round, median (range) of "
-              f"{args.repeat}: "
-              + ", ".join(f"{name} {_pct(statistics.median(r))} ({_pct(min(r))} to {_pct(max(r))})"
-                          for name in names if name.endswith(", quarters") and not name.startswith("plain")
-                          for r in [[c / b - 1 for c, b in zip(cpus[name], old_base)]]))
     block_names = [name for name in names if not name.endswith("per pixel")]
     for base in (("plain", "plain nodes") if "plain" in names else ("plain nodes",)):
         print(f"overhead (target <= 15%) against {base}: "
