@@ -33,13 +33,6 @@ class ShaftGroups:
     cell_key: np.ndarray | None = None   # (P,) int64 surface cells (shaftcells.py), -1: none
 
 
-# The proofs' lower bounds per (surface cell, node) (cell_lower_errors)
-# instead of per (point, node): off, they do not pay (docs/PERFORMANCE.md,
-# "Lower bounds per surface cell": slower than the bounds per point in
-# every scene measured, python -m tools.bench.shafts --renders)
-CELL_BOUNDS = False
-
-
 class FullVisibility:
     """Lower bounds for nodes proven fully visible (De Bodt & Dutre 2008,
     sec. 3.1, second problem): when the shaft between a shading point and a node's box holds
@@ -102,9 +95,6 @@ class FullVisibility:
         self.bound_pairs = 0
         self.proofs = 0
         self.cells = None
-        # with cells: the lower bounds of the proofs per (surface cell, node),
-        # cached (cell_lower_errors); False: per (point, node) (lower_errors)
-        self.cell_bounds = CELL_BOUNDS
         if cells:
             from .shaftcells import CELL_FRACTION, CellLayout, CellShafts
             tri = np.asarray(scene.tri_vertices, np.float64).reshape(-1, 3)
@@ -135,55 +125,6 @@ class FullVisibility:
             out[np.take(self.sphere_nodes, nodes)] = 0
         if forest.node_partial is not None:   # (lights of some lobes only: no lower bound)
             out[np.take(forest.node_partial, nodes)] = 0
-        return out
-
-    def cell_lower_errors(self, forest, points, st: "ShaftGroups", pt, nodes):
-        """Luminance lower bound (E,) of each (point, node)'s contribution,
-        all lights assumed visible, from the bound of the point's surface
-        cell and the node (lowerbounds.cell_lower_bound_g, computed once per
-        pair and kept in self.cells) and the point's normal and diffuse
-        albedo (cell_point_lower_bound): looser than lower_errors (over the
-        cell's box of points, no glossy term), a look-up and a few products
-        per pair. 0 where lower_errors has no bound and for points without
-        a cell. Without cells: lower_errors."""
-        if self.cells is None:
-            return self.lower_errors(forest, points, pt, nodes)
-        from .lowerbounds import cell_lower_bound_g, cell_point_lower_bound
-        out = np.zeros(pt.size, np.float32)
-        key = np.take(st.cell_key, pt)
-        kinds = np.take(forest.kind, nodes)
-        ok = (key >= 0) & (kinds < 2)
-        if forest.has_indirect:   # (VPL nodes: no lower bound, as lower_errors)
-            ok &= np.take(forest.group, nodes) != 1
-        if self.sphere_nodes is not None:
-            ok &= ~np.take(self.sphere_nodes, nodes)
-        if forest.node_partial is not None:
-            ok &= ~np.take(forest.node_partial, nodes)
-        sel = np.flatnonzero(ok)
-        if sel.size == 0:
-            return out
-        layout = self.cells.layout
-
-        def compute(u_key, u_node):
-            x_lo, x_hi, axis = layout.point_boxes(u_key, float(self.offset))
-            res = np.zeros((u_key.size, 3))
-            res[:, 1] = 1.0
-            u_kind = np.take(forest.kind, u_node)
-            for k, kind in enumerate(LIGHT_KINDS[:2]):  # omni, oriented
-                s = np.flatnonzero(u_kind == k)
-                if s.size == 0:
-                    continue
-                nd = u_node[s]
-                res[s] = cell_lower_bound_g(kind, x_lo[s], x_hi[s], axis[s], np.take(forest.bbox_min, nd, axis=0),
-                                            np.take(forest.bbox_max, nd, axis=0),
-                                            np.take(forest.cone_axis, nd, axis=0), np.take(forest.cone_cos, nd),
-                                            spot_free=np.take(self.spot_free, nd))
-            return res
-
-        k_sel, n_sel = key[sel], np.take(nodes, sel)
-        bound = self.cells.bounds(k_sel, n_sel, compute)
-        lb = cell_point_lower_bound(points, np.take(pt, sel), layout.axes(k_sel), bound)
-        out[sel] = luminance(lb * np.take(forest.intensity, n_sel, axis=0))
         return out
 
     def shaft_groups(self, points) -> "ShaftGroups":

@@ -273,35 +273,24 @@ class PointCuts(CutRefinement):
         with self.timer("shaft_culling"):
             if self.shaft_groups is None:
                 self.shaft_groups = fv.shaft_groups(points)
-            cell_bounds = fv.cells is not None and fv.cell_bounds
             # (entry_threshold: each entry's threshold, set by wanted())
             cand = np.flatnonzero(want & (f_err > PROOF_MIN_RATIO * self.entry_threshold))
             ok = (np.take(front_i[:, _VIS], cand) == 0) & (np.take(forest.kind, np.take(f_node, cand)) < 2)
-            if cell_bounds:
-                # (points without a surface cell: no proof, no bound; an
-                # occluded representative: a blocked ray in the shaft)
-                ok &= np.take(self.shaft_groups.cell_key, np.take(f_pt, cand)) >= 0
-                ok &= (np.take(front[:, _MGV], cand, axis=0) > 0).any(axis=1)
             cand = cand[ok]
-            if not cell_bounds:
-                # A proof can only settle the node when err - lb <= threshold,
-                # and lb <= the representative's unshadowed contribution, which
-                # for a visible representative is its estimate M*G*V . I: a
-                # cheap filter before the lower bounds (a filter only: the
-                # proof and the bound below stay exact). (With the cells'
-                # bounds, a look-up, the filter costs more than it saves.)
-                thr = np.take(threshold, np.take(f_pt, cand))
-                err = np.take(f_err, cand)
-                est = _rowdot(np.take(front[:, _MGV], cand, axis=0), np.take(self.tables.ilum, f_node[cand], axis=0))
-                cand = cand[(est > 0) & (err - PROOF_EST_SLACK * est <= thr)]
+            # A proof can only settle the node when err - lb <= threshold,
+            # and lb <= the representative's unshadowed contribution, which
+            # for a visible representative is its estimate M*G*V . I: a
+            # cheap filter before the lower bounds (a filter only: the
+            # proof and the bound below stay exact).
+            thr = np.take(threshold, np.take(f_pt, cand))
+            err = np.take(f_err, cand)
+            est = _rowdot(np.take(front[:, _MGV], cand, axis=0), np.take(self.tables.ilum, f_node[cand], axis=0))
+            cand = cand[(est > 0) & (err - PROOF_EST_SLACK * est <= thr)]
             state = fv.cell_state(self.shaft_groups, f_pt[cand], f_node[cand])
             if state is not None:   # (pairs the cache says are never proven: no bound)
                 keep = state != 0
                 cand, state = cand[keep], state[keep]
-            if cell_bounds:
-                lb = fv.cell_lower_errors(forest, points, self.shaft_groups, f_pt[cand], f_node[cand])
-            else:
-                lb = fv.lower_errors(forest, points, f_pt[cand], f_node[cand])
+            lb = fv.lower_errors(forest, points, f_pt[cand], f_node[cand])
             # An occluded representative (M*G*V = 0 while lb > 0) has a
             # blocked shadow ray inside the shaft: not empty, no test.
             useful = ((lb > 0) & (f_err[cand] - lb <= threshold[f_pt[cand]])

@@ -210,7 +210,7 @@ def _geometric_lower_bound(kind, lo, hi, c, h, margin, cone_axis, cone_cos, spot
     """(R,) float64 <= G times the emitter cosine (oriented) or the spot
     factor (omni: 1 for spot-free nodes, else 0) over the box [lo, hi] of
     v = p - x (centre c, half-size h, margin of _cos_min), for
-    lower_bound_mg (a point's box) and cell_lower_bound_g (a cell's)."""
+    lower_bound_mg."""
     # G >= 1 / d_max^2, d_max^2 = sum_k max(lo_k^2, hi_k^2) (the farthest corner)
     d2 = np.maximum(lo * lo, hi * hi).sum(axis=1) * (1 + 1e-12)
     g = np.divide(1.0, d2, out=np.zeros(d2.shape[0]), where=d2 > 0)
@@ -249,88 +249,3 @@ def node_spot_free(tree, omni_spot_cos_half) -> np.ndarray:
         if np.array_equal(new, flag[inner]):
             return flag
         flag[inner] = new
-
-
-def cell_lower_bound_g(kind: str, x_lo, x_hi, axis, bbox_min, bbox_max, cone_axis=None, cone_cos=None,
-                       spot_free=None) -> np.ndarray:
-    """The geometric part of a lower bound of M*G over every light of a node
-    and every shading point x of a box (a surface cell, shaftcells.py), for
-    R (cell, node) pairs, computed once per pair and cached with the proof:
-
-        cos_c, sin_c   bounds of the angle theta_c between the cell's axis z
-                       and v = p - x over the box of v (box of lights minus
-                       box of points): cos theta_c >= cos_c, sin <= sin_c,
-        geo            G_min times the emitter cosine's minimum (oriented),
-                       the spot factor (omni), over the same box of v.
-
-    A point of the cell with shading normal n at angle delta to z then has
-    (cell_point_lower_bound) cos(n, v) >= cos(theta_c + delta) (the triangle
-    inequality on the sphere) >= cos_c cos delta - sin_c sin delta.
-
-    x_lo, x_hi (R,3) float64: a box holding every point of the cell.
-    axis (R,3) float64 unit: the cell's axis (the side of its normal).
-    bbox_min, bbox_max (R,3) float32, cone_axis, cone_cos, spot_free as in
-    lower_bound_mg. Returns (R,3) float64 columns cos_c, sin_c, geo, with
-    cos_c = 0, sin_c = 1 where the box reaches the axis' horizon and geo = 0
-    where no bound is proved.
-
-    Floating point: eval_mg forms v = p - x in float32 (p, x float32), within
-    2^-24 |v| per component of the exact difference, which lies in
-    [bbox_min - x_hi, bbox_max - x_lo]: that box is widened by 1.2e-7 of its
-    largest |v| per component; the rest as lower_bound_mg (COS_EPS,
-    the cone's widening, the final deflation in cell_point_lower_bound)."""
-    if kind not in LIGHT_KINDS:
-        raise ValueError(f"cell_lower_bound_g: unknown light kind {kind!r}")
-    r = np.asarray(bbox_min).shape[0]
-    out = np.zeros((r, 3))
-    out[:, 1] = 1.0
-    if r == 0 or kind == "directional":
-        return out
-    if kind == "omni" and spot_free is None:
-        return out
-    if kind == "oriented" and (cone_axis is None or cone_cos is None):
-        return out
-    lo = np.asarray(bbox_min, np.float32).astype(np.float64) - np.asarray(x_hi, np.float64)
-    hi = np.asarray(bbox_max, np.float32).astype(np.float64) - np.asarray(x_lo, np.float64)
-    widen = 1.2e-7 * np.maximum(np.abs(lo), np.abs(hi))      # float32 rounding of p - x
-    lo -= widen
-    hi += widen
-    c = 0.5 * (lo + hi)
-    h = 0.5 * (hi - lo)
-    margin = BOX_MARGIN * (np.abs(c) + h).sum(axis=1)
-    cos_c, sin_c = _cos_min(c, h, margin, axis)
-    g = _geometric_lower_bound(kind, lo, hi, c, h, margin, cone_axis, cone_cos, spot_free)
-    out[:, 0] = cos_c
-    out[:, 1] = sin_c
-    out[:, 2] = g
-    return out
-
-
-def cell_point_lower_bound(points: ShadingPoints, point_idx, axis, cell_bound) -> np.ndarray:
-    """Lower bound of M*G (R,3) float32 over every light of a node for R
-    (point, node) pairs from the pair's cached cell bound (R,3)
-    (cell_lower_bound_g of the point's cell and the node): the diffuse term
-    only (the glossy lobe's minimum is >= 0, left out),
-
-        M G >= rho_d / pi * max(cos_c cos delta - sin_c sin delta - eps, 0) * geo,
-
-    delta the angle between the point's shading normal and its cell's axis
-    (R,3) unit float64 (0 where cos delta <= 0). Bump/normal mapped points
-    get 0, as in lower_bound_mg; the same final deflation."""
-    point_idx = np.asarray(point_idx)
-    r = point_idx.size
-    if r == 0:
-        return np.zeros((0, 3), np.float32)
-    n = _unit64(np.take(points.normal, point_idx, axis=0))
-    cos_d = np.einsum("rk,rk->r", n, axis)
-    sin_d = np.linalg.norm(n - cos_d[:, None] * axis, axis=1)
-    cos_r = cell_bound[:, 0] * cos_d - cell_bound[:, 1] * sin_d - COS_EPS
-    cos_r = np.where(cos_d > 0, np.maximum(cos_r, 0.0), 0.0)
-    diffuse = np.take(points.diffuse, point_idx, axis=0).astype(np.float64)
-    mapped = getattr(points, "mapped", None)
-    if mapped is not None and mapped.any():
-        diffuse = np.where(np.take(mapped, point_idx)[:, None], 0.0, diffuse)
-    lb = diffuse * (_INV_PI * cos_r * cell_bound[:, 2])[:, None]
-    lb = lb * LOWER_DEFLATE - LOWER_ABS_EPS
-    np.maximum(lb, 0.0, out=lb)
-    return lb.astype(np.float32)

@@ -153,33 +153,6 @@ class CellLayout:
         hi = np.nextafter((hi + widen).astype(np.float32), np.float32(np.inf))
         return lo, hi
 
-    @staticmethod
-    def axes(keys) -> np.ndarray:
-        """(G,3) float64: the unit axis of surface cells keys (G,) (all >= 0),
-        on the side of their geometric normals."""
-        keys = np.asarray(keys, np.int64)
-        a = (keys // _SUB) % 8
-        axis = np.zeros((keys.size, 3))
-        axis[np.arange(keys.size), a // 2] = np.where(a % 2 == 1, 1.0, -1.0)
-        return axis
-
-    def point_boxes(self, keys, offset: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Boxes (lo, hi) (G,3) float64 holding every shading point x of
-        surface cells keys (G,) (all >= 0) whose apexes are x + gn * offset,
-        and the cells' axes (G,3) float64 (the unit axis on the side of
-        their geometric normals). x = apex - gn * offset with gn within
-        MAX_TILT of the axis: |gn - axis| <= sqrt(2 t + t^2) (t = MAX_TILT),
-        so x lies in the apex box shifted by -offset * axis and widened by
-        0.05 offset (> 0.0448 offset) plus the float32 rounding of apex and
-        the product (2e-7 of the coordinates)."""
-        keys = np.asarray(keys, np.int64)
-        lo, hi = self.boxes(keys)
-        lo, hi = lo.astype(np.float64), hi.astype(np.float64)
-        axis = self.axes(keys)
-        shift = -float(offset) * axis
-        widen = 0.05 * float(offset) + 2e-7 * np.maximum(np.abs(lo), np.abs(hi))
-        return lo + shift - widen, hi + shift + widen, axis
-
 
 class CellShafts:
     """The proofs of (surface cell, node) pairs, kept across batches.
@@ -203,8 +176,6 @@ class CellShafts:
         self.proven = np.zeros(0, np.int64)
         self.pair_keys = np.zeros(0, np.int64)      # sorted
         self.pair_vals = np.zeros(0, bool)
-        self.bound_keys = np.zeros(0, np.int64)     # sorted pair keys with a cell lower bound
-        self.bound_vals = np.zeros((0, 3))          # their (cos_c, sin_c, geo) (lowerbounds.cell_lower_bound_g)
         self.record = False                         # (a worker's copy: log new answers for take_new)
         self._log = []                              # ShaftProofs not yet taken
 
@@ -260,45 +231,6 @@ class CellShafts:
                 st[k] = np.where(hit, val.astype(np.int8),
                                  np.where(self.worth_testing(ids[k]), 2, 0).astype(np.int8))
         out[sel] = st
-        return out
-
-    def bounds(self, cell_key, nodes, compute) -> np.ndarray:
-        """(E,3) float64 per (surface cell, node) pair (cell_key (E,) all
-        >= 0): the cell's lower-bound terms, computed once per pair by
-        compute(keys (U,), nodes (U,)) -> (U,3) and kept, like the proofs,
-        across batches and renders."""
-        out = np.zeros((cell_key.size, 3))
-        if cell_key.size == 0:
-            return out
-        with self._lock:
-            ukeys, inv_c = np.unique(cell_key, return_inverse=True)
-            ids = self._cell_ids(ukeys)[inv_c.reshape(-1)]
-            pk = ids * self.n_nodes + nodes
-            keys, vals = self.bound_keys, self.bound_vals
-            pos = np.searchsorted(keys, pk)
-            found = pos < keys.size
-            found[found] = keys[pos[found]] == pk[found]
-            miss = np.flatnonzero(~found)
-            if miss.size:
-                upk, inv_m = np.unique(pk[miss], return_inverse=True)
-                u_id, u_node = np.divmod(upk, self.n_nodes)
-                rev = np.empty_like(self.cell_ids)
-                rev[self.cell_ids] = self.cell_keys
-                u_key = rev[u_id]
-        out[found] = vals[pos[found]]
-        if miss.size:
-            new = np.asarray(compute(u_key, u_node), np.float64)
-            out[miss] = new[inv_m.reshape(-1)]
-            with self._lock:
-                # (new arrays: a worker's copy may be read-only shared
-                # memory; another thread may have added some of these)
-                keys = self.bound_keys
-                at = np.searchsorted(keys, upk)
-                dup = at < keys.size
-                dup[dup] = keys[at[dup]] == upk[dup]
-                add = np.flatnonzero(~dup)
-                self.bound_keys = np.insert(keys, at[add], upk[add])
-                self.bound_vals = np.insert(self.bound_vals, at[add], new[add], axis=0)
         return out
 
     def prove(self, cell_key, nodes, test) -> np.ndarray:

@@ -13,8 +13,6 @@ and cached on disk: the first build is timed, later renders reuse it), the
 error percentiles against the exact reference on a fixed pixel subset and
 how many of its pixels are off by more than 10% (e.g. black pixels from a
 wrong mark of the sampled visibility grid).
-Mode "lower, cell bounds": lower bounds with the proofs' bounds per
-(surface cell, node) (FullVisibility.cell_bounds), off by default.
 Other scenes: room (4,000 point lights), area (4,000 lights on area
 panels, oriented), cornell (Cornell box). --indirect adds VPLs (indirect
 light) to every mode. --block overrides block-cut settings of the modes
@@ -48,11 +46,7 @@ MODES = {
     "block cuts": dict(_OFF, block_cuts=True),
     "grid + lower": dict(_OFF, visibility_grid=True, lower_bounds=True),
     "grid + block": dict(_OFF, block_cuts=True, visibility_grid=True),
-    "lower, cell bounds": dict(_OFF, lower_bounds=True),
 }
-# modes whose proofs take their lower bounds per (surface cell, node)
-# (FullVisibility.cell_bounds); the other lower-bound modes: the default
-CELL_BOUND_MODES = ("lower, cell bounds",)
 
 
 def _scene(name, width, height):
@@ -99,9 +93,6 @@ def run(scenes, width, height, ref_pixels, error, out=sys.stdout, repeat=1, mode
                     t0 = time.perf_counter()
                     renderer.visibility_grid(cache_dir)
                     pre[mode] = time.perf_counter() - t0
-                if settings.get("lower_bounds"):
-                    from lightcuts_core.fullvisibility import CELL_BOUNDS
-                    renderer.lower_bounds().cell_bounds = CELL_BOUNDS or mode in CELL_BOUND_MODES
                 t0, c0 = time.perf_counter(), time.process_time()
                 last[mode] = renderer.render(RenderSettings(error=error, visibility_cache_dir=cache_dir,
                                                             **settings))
