@@ -38,6 +38,8 @@ import math
 import bpy
 import numpy as np
 
+from .export.mesh import loop_triangles
+
 PROPERTY = "lightcuts_average:"        # + node name + ":" + output identifier
 LAYOUT_UV = "LC average layout"
 MAX_RESOLUTION = 2048
@@ -253,12 +255,7 @@ def _object_sums(scene, ob, fit, material, node, out, bake_one):
             mesh.uv_layers[render].active_render = True
     pixels = pixels.reshape(res, res, 4)[..., :3].astype(np.float64)
     mesh.calc_loop_triangles()
-    n_tri = len(mesh.loop_triangles)
-    tri_loops = np.empty(n_tri * 3, np.int64)
-    mesh.loop_triangles.foreach_get("loops", tri_loops)
-    tri_loops = tri_loops.reshape(-1, 3)
-    tri_poly = np.empty(n_tri, np.int64)
-    mesh.loop_triangles.foreach_get("polygon_index", tri_poly)
+    tri_loops, tri_poly = (a.astype(np.int64) for a in loop_triangles(mesh))
     corner_vert = np.empty(n_loop, np.int64)
     mesh.loops.foreach_get("vertex_index", corner_vert)
     positions = np.empty(len(mesh.vertices) * 3, np.float64)

@@ -222,6 +222,17 @@ def _read_attributes(mesh, names, corner_vert, loop_start, loop_total, positions
     return out, missing
 
 
+def loop_triangles(mesh) -> tuple[np.ndarray, np.ndarray]:
+    """Blender's own tessellation of mesh (mesh.loop_triangles): the
+    corners (loops) of each triangle (T,3) int32 and its face (T,) int32."""
+    n_tri = len(mesh.loop_triangles)
+    loops = np.empty(n_tri * 3, np.int32)
+    mesh.loop_triangles.foreach_get("loops", loops)
+    poly = np.empty(n_tri, np.int32)
+    mesh.loop_triangle_polygons.foreach_get("value", poly)
+    return loops.reshape(-1, 3), poly
+
+
 def read_raw(mesh, attribute_names=()) -> RawMesh | None:
     """The attribute buffers of a mesh (memcpy-fast foreach_get) and the
     per-corner attributes ``attribute_names`` (nodes.py's names); None
@@ -243,12 +254,7 @@ def read_raw(mesh, attribute_names=()) -> RawMesh | None:
     ngon_loops = ngon_poly = None
     if loop_total.max() > 4 or loop_total.min() < 3:
         # n-gons: Blender's own (ear-clipping) tessellation through RNA
-        n_tri = len(mesh.loop_triangles)
-        ngon_loops = np.empty(n_tri * 3, np.int32)
-        mesh.loop_triangles.foreach_get("loops", ngon_loops)
-        ngon_loops = ngon_loops.reshape(-1, 3)
-        ngon_poly = np.empty(n_tri, np.int32)
-        mesh.loop_triangle_polygons.foreach_get("value", ngon_poly)
+        ngon_loops, ngon_poly = loop_triangles(mesh)
     corner_normals = np.empty(n_loop * 3, np.float32)
     mesh.corner_normals.foreach_get("vector", corner_normals)
     mat_attr = attrs.get("material_index")
