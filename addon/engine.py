@@ -22,9 +22,9 @@ LAST_RENDER: dict = {}
 
 # Whether LAST_RENDER keeps the exported scene (and motion blur's scenes at
 # the shutter times) after the render. False: it does not, so Blender holds
-# no copy of the scene's arrays once a render is done (the core held its
-# own in the Renderer's shared blocks, closed with it; docs/PERFORMANCE.md,
-# "Memory and scale: the night city"). The add-on tests set it True to
+# no copy of the scene's arrays once a render is done (during the render the
+# exported arrays are the views of the Renderer's shared blocks, core_render,
+# closed with it; docs/PERFORMANCE.md, "Memory and scale: the night city"). The add-on tests set it True to
 # check what was exported (tests/addon/conftest.py); lightcuts-render
 # (addon/cli.py) reads only the result, stats and times.
 KEEP_EXPORT = False
@@ -52,9 +52,12 @@ SCHEDULER: str | None = None
 
 def core_render(scene, settings, progress=None, cancel=None, **kwargs):
     """lightcuts_core.render.render (a seam so tests can observe the call);
-    kwargs: ``pixels`` (a render border's pixels)."""
+    kwargs: ``pixels`` (a render border's pixels). The exported scene's
+    arrays become read-only views of the Renderer's shared blocks once they
+    are made (give_up_scene): the export's private copy is freed during the
+    render instead of held beside them."""
     from lightcuts_core.render import render
-    return render(scene, settings, progress=progress, cancel=cancel, **kwargs)
+    return render(scene, settings, progress=progress, cancel=cancel, give_up_scene=True, **kwargs)
 
 
 def core_render_motion(motion, settings, progress=None, cancel=None, **kwargs):

@@ -1177,13 +1177,19 @@ class Renderer:
 def render(scene: Scene, settings: RenderSettings | None = None,
            progress: Callable[[float, Tile], None] | None = None,
            cancel: Callable[[], bool] | None = None,
-           pixels: np.ndarray | None = None) -> RenderResult:
+           pixels: np.ndarray | None = None, give_up_scene: bool = False) -> RenderResult:
     """Render a scene with Lightcuts (or exactly, with settings.reference).
     pixels: optional (Q,2) (x, y) to render only those (Renderer.render),
-    e.g. camera.region_pixels of a render border."""
+    e.g. camera.region_pixels of a render border. give_up_scene: once the
+    Renderer holds the scene in shared memory, the scene's arrays become
+    read-only views of its blocks (SceneBlocks.give_up), so that the
+    caller's private copies are freed during the render (the add-on's
+    exported scene); False: the scene is left as it is."""
     settings = (settings or RenderSettings()).validate()
     renderer = Renderer(scene, threads=settings.threads, seed=settings.seed, processes=settings.processes)
-    del scene   # (the Renderer's, held in shared memory: scene_block.py; the caller's may go)
+    if give_up_scene:
+        renderer._blocks.give_up(scene)
+    del scene   # (the caller's, unless given up, stays as it is)
     try:
         return renderer.render(settings, progress=progress, cancel=cancel, pixels=pixels)
     finally:

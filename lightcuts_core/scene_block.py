@@ -33,6 +33,7 @@ result; never an error.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import pickle
 
 import numpy as np
@@ -104,6 +105,41 @@ class SceneBlocks:
         if old is not None:
             old.close()
         return (scene, forest) if held is None else held.obj
+
+    def give_up(self, scene) -> int:
+        """The caller's copy of the held scene given up: every array of
+        `scene` (the Scene the Renderer was made with; its fields, and the
+        arrays of its dict fields such as corner_attributes) whose
+        counterpart in the held scene is a view of a block is replaced, in
+        place, by that view (the same values: the block is a copy of
+        them), so the caller's private arrays are freed while the Renderer
+        renders, when nothing else holds them (addon/engine.py: the
+        exported scene; docs/PERFORMANCE.md, "Memory and scale: the night
+        city"). The arrays become read-only; they stay valid after close()
+        (a closed block's pages live while a view does). Returns the bytes
+        of the arrays replaced; 0 without blocks."""
+        if self.content is None:
+            return 0
+        held = self.content.obj[0]
+        if held is scene:
+            return 0
+
+        def view_of(mine, theirs):
+            return (isinstance(mine, np.ndarray) and mine is not theirs and shared_arrays.in_kept_block(theirs)
+                    and theirs.shape == mine.shape and theirs.dtype == mine.dtype)
+
+        given = 0
+        for field in dataclasses.fields(scene):
+            mine, theirs = getattr(scene, field.name), getattr(held, field.name, None)
+            if view_of(mine, theirs):
+                given += mine.nbytes
+                setattr(scene, field.name, theirs)
+            elif isinstance(mine, dict) and isinstance(theirs, dict):
+                swap = {k: theirs[k] for k, v in mine.items() if view_of(v, theirs.get(k))}
+                if swap:
+                    given += sum(mine[k].nbytes for k in swap)
+                    setattr(scene, field.name, {**mine, **swap})
+        return given
 
     def names(self) -> list:
         """The names of the blocks held (on Linux, files in /dev/shm)."""

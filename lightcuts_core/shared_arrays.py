@@ -98,6 +98,12 @@ def _owned_ref(a: np.ndarray):
     return None
 
 
+def in_kept_block(a) -> bool:
+    """Whether `a` is an array lying wholly in a block this process keeps
+    (SharedArrays not closed)."""
+    return isinstance(a, np.ndarray) and _owned_ref(a) is not None
+
+
 def _attach(name: str, offset: int, dtype: str, shape: tuple) -> np.ndarray:
     """Unpickling: the read-only view of an array in block `name` (one this
     process keeps, or mapped here until release())."""

@@ -304,3 +304,54 @@ def test_no_copy_of_the_scene_is_kept_after_a_render(empty_scene, monkeypatch, k
     else:
         assert record["scene"] is None and record["motion"] is None
         assert exported[0]() is None, gc.get_referrers(exported[0]())
+
+
+def test_the_export_holds_no_second_copy_during_the_render(empty_scene, monkeypatch):
+    """During a render in worker processes the exported scene's arrays are
+    the read-only views of the Renderer's shared blocks (core_render gives
+    them up: render(give_up_scene=True)): its own copies are freed (weak
+    references dead) while the tiles render; the image is the same as when
+    the export keeps its arrays."""
+    import gc
+    import weakref
+
+    pytest.importorskip("lightcuts_core.render")
+    from blender_scenes import render_lightcuts
+    from lightcuts_addon import engine
+    from lightcuts_addon.export import scene as export_module
+    from lightcuts_core import render as core, shared_arrays
+    monkeypatch.setattr(shared_arrays, "SHARED_MIN_BYTES", 256)    # (the test scene is small)
+    basic_scene(empty_scene)
+    props = empty_scene.lightcuts
+    props.threads, props.tile_size, props.use_visibility_grid = 2, 16, False
+    originals, during = {}, []
+    real = export_module.export_scene
+
+    def export_scene(*args, **kwargs):
+        out = real(*args, **kwargs)
+        originals.update((k, weakref.ref(getattr(out.scene, k))) for k in ("tri_vertices", "tri_normals"))
+        return out
+
+    def progress_check(scene):
+        gc.collect()
+        during.append(([k for k, ref in originals.items() if ref() is not None],
+                       [k for k in originals if not shared_arrays.in_kept_block(getattr(scene, k))]))
+
+    real_render = core.render
+
+    def render(scene, settings, progress=None, **kwargs):
+        def watched(*a, **k):
+            progress_check(scene)
+            return progress(*a, **k) if progress is not None else None
+        return real_render(scene, settings, progress=watched, **kwargs)
+
+    monkeypatch.setattr(core, "render", render)
+    monkeypatch.setattr(export_module, "export_scene", export_scene)
+    record = render_lightcuts(empty_scene)
+    assert record["error"] is None and record["stats"].workers == "2 processes"
+    assert during and all(alive == [] and private == [] for alive, private in during), during[:1]
+    given_up = record["result"].radiance.copy()
+    monkeypatch.setattr(engine, "core_render", lambda scene, settings, progress=None, cancel=None, **kw:
+                        real_render(scene, settings, progress=progress, cancel=cancel, **kw))
+    record = render_lightcuts(empty_scene)
+    np.testing.assert_array_equal(record["result"].radiance, given_up)

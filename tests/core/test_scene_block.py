@@ -236,3 +236,41 @@ def test_a_renderer_in_threads_keeps_private_arrays(scene, small_blocks, monkeyp
     assert made == [False, True]
     assert threads.stats.workers != procs.stats.workers == "2 processes"
     _assert_same(threads, procs)
+
+
+def test_render_gives_up_the_callers_arrays_during_the_render(small_blocks):
+    """render(give_up_scene=True) (the add-on's exported scene): once the
+    Renderer holds the scene, the caller's arrays are the blocks' views and
+    its private copies are freed (weak references dead) while the render
+    runs; the values are the same, the image that of a render that keeps
+    them, and the views stay readable after the Renderer is closed."""
+    scene = testscenes.room_with_point_lights(400, 48, 36)
+    kept = {k: v.copy() for k, v in _arrays(scene).items()}
+    assert {"tri_vertices", "tri_normals", "omni_position"} <= set(kept)
+    settings = _settings("block_cuts", threads=2, processes=True)
+    expected = render(scene, settings)
+    assert all(shared_arrays.shared_bytes(getattr(scene, k)) == 0 for k in kept)   # (by default: its own)
+    originals = {k: weakref.ref(getattr(scene, k)) for k in kept}
+    during = []
+
+    def progress(fraction, tile=None, result=None):
+        gc.collect()
+        during.append(([k for k, ref in originals.items() if ref() is not None],
+                       [k for k in kept if not shared_arrays.in_kept_block(getattr(scene, k))]))
+
+    got = render(scene, settings, progress=progress, give_up_scene=True)
+    assert during and all(alive == [] and private == [] for alive, private in during), during[:1]
+    _assert_same(expected, got)
+    for k, v in kept.items():
+        a = getattr(scene, k)
+        assert not a.flags.writeable, k
+        np.testing.assert_array_equal(a, v)      # (read after close: the views keep their pages)
+    assert not shared_arrays.in_kept_block(scene.tri_vertices)   # (closed with the Renderer)
+
+
+def test_giving_up_without_blocks_leaves_the_scene_as_it_is(small_blocks):
+    """In threads (no blocks) give_up_scene changes nothing."""
+    scene = testscenes.room_with_point_lights(100, 24, 18)
+    arrays = _arrays(scene)
+    render(scene, _settings("block_cuts", threads=2, processes=False), give_up_scene=True)
+    assert all(getattr(scene, k) is v and v.flags.writeable for k, v in arrays.items())
