@@ -45,37 +45,55 @@ def _fade(t):
     return (t * t) * (t * (t * (t * _F(6.0) + _F(-15.0)) + _F(10.0)))   # fade(t) = t^2 (t (t (6t - 15) + 10))
 
 
-def _negate_if(v, h, n):
-    """v negated where bit n of h is set: its sign bit flipped, as Cycles'
-    SSE negate_if_nth_bit, v ^ ((h & (1 << n)) << (31 - n))."""
-    return (v.view(np.uint32) ^ ((h & np.uint32(1 << n)) << np.uint32(31 - n))).view(_F)
+def _grad_table(d):
+    """(D, 2^k) float32: gradient component k of Cycles' grad<d> for each
+    hash value h & (2^k - 1) (grad1: 16, grad2: 8, grad3: 16, grad4: 32),
+    so that grad(h, f) = sum_k table[k][h] f_k: grad1 (1 + (h & 7)) x,
+    negated by bit 3; grad2 u + 2 v, u = h<4 ? x : y, v = h<4 ? y : x;
+    grad3 u + v, u = h<8 ? x : y, v = h<4 ? y : (h == 12 or 14 ? x : z);
+    grad4 u + v + s, u = h<24 ? x : y, v = h<16 ? y : z, s = h<8 ? z : w;
+    u negated by bit 0 of h, v by bit 1, s by bit 2."""
+    n = {1: 16, 2: 8, 3: 16, 4: 32}[d]
+    table = np.zeros((d, n), _F)
+    for h in range(n):
+        sign = lambda bit: -1.0 if h & (1 << bit) else 1.0        # noqa: E731
+        if d == 1:
+            table[0, h] = (1 + (h & 7)) * (-1.0 if h & 8 else 1.0)
+        elif d == 2:
+            u, v = (0, 1) if h < 4 else (1, 0)
+            table[u, h] += sign(0)
+            table[v, h] += 2.0 * sign(1)
+        elif d == 3:
+            u = 0 if h < 8 else 1
+            v = 1 if h < 4 else (0 if h in (12, 14) else 2)
+            table[u, h] += sign(0)
+            table[v, h] += sign(1)
+        else:
+            u, v, w = (0 if h < 24 else 1), (1 if h < 16 else 2), (2 if h < 8 else 3)
+            table[u, h] += sign(0)
+            table[v, h] += sign(1)
+            table[w, h] += sign(2)
+    return table
+
+
+_GRAD = {d: _grad_table(d) for d in (1, 2, 3, 4)}
+_GRAD_MASK = {1: np.uint32(15), 2: np.uint32(7), 3: np.uint32(15), 4: np.uint32(31)}
 
 
 def _grad(h, f):
     """Cycles' grad1..grad4 of the corners' hashes h (C, P) uint32 and their
-    offsets f (D, C, P) from the point: (C, P) float32."""
+    offsets f (D, C, P) from the point: (C, P) float32, sum_k G_k[h] f_k
+    with G the +-1 / +-2 components of _grad_table. The same floats as
+    Cycles' sums: each product is exact, the zero terms add nothing, and
+    the nonzero ones are summed in Cycles' order (u, v, s run along
+    increasing axes; grad2 and grad3 sum two terms)."""
     d = f.shape[0]
-    if d == 1:
-        hb = h & np.uint32(15)
-        g = (np.uint32(1) + (hb & np.uint32(7))).astype(_F)   # grad1: g = 1 + (h & 7), negated by bit 3, times x
-        return _negate_if(g, hb, 3) * f[0]
-    if d == 2:
-        hb = h & np.uint32(7)                          # grad2: u = h<4 ? x : y, v = 2 (h<4 ? y : x)
-        low = hb < 4
-        u = np.where(low, f[0], f[1])
-        v = _F(2.0) * np.where(low, f[1], f[0])
-        return _negate_if(u, hb, 0) + _negate_if(v, hb, 1)
-    if d == 3:
-        hb = h & np.uint32(15)                         # grad3: u = h<8 ? x : y, v = h<4 ? y : (h==12|14 ? x : z)
-        u = np.where(hb < 8, f[0], f[1])
-        vt = np.where((hb | np.uint32(2)) == 14, f[0], f[2])     # h == 12 or h == 14
-        v = np.where(hb < 4, f[1], vt)
-        return _negate_if(u, hb, 0) + _negate_if(v, hb, 1)
-    hb = h & np.uint32(31)                             # grad4: u = h<24 ? x : y, v = h<16 ? y : z, s = h<8 ? z : w
-    u = np.where(hb < 24, f[0], f[1])
-    v = np.where(hb < 16, f[1], f[2])
-    s = np.where(hb < 8, f[2], f[3])
-    return _negate_if(u, hb, 0) + _negate_if(v, hb, 1) + _negate_if(s, hb, 2)
+    hb = h & _GRAD_MASK[d]
+    table = _GRAD[d]
+    g = table[0][hb] * f[0]
+    for k in range(1, d):
+        g += table[k][hb] * f[k]
+    return g
 
 
 def _corner_bits(d):
