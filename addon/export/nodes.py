@@ -446,6 +446,11 @@ class ProgramBuilder:
         kind = node.bl_idname
         name = sock.name
         method = getattr(self, "_n_" + kind, None)
+        if method is not None and _has_texture_mapping(node):
+            # Cycles applies a texture node's own TexMapping (set from Python or
+            # old files; Blender 5.0 shows it nowhere) before the texture: not read here
+            self.problems.append(f"the texture mapping (translation, rotation, scale, axes or clamping of its "
+                                 f"'texture_mapping') of {node.name} is ignored")
         if method is None:
             if sock.type == 'SHADER':
                 self.problems.append(f"shader node '{node.name}' ({kind}) is not supported; using grey "
@@ -1054,6 +1059,17 @@ class ProgramBuilder:
                                   self._normal_in(node), h],
                          {"invert": bool(node.invert), "height_ops": height_ops,
                           "filter_width": filter_width}, varying=True)
+
+
+def _has_texture_mapping(node) -> bool:
+    """Whether a texture node's own TexMapping (node.texture_mapping) is not
+    the identity: any translation, rotation, scale != 1, remapped axes or
+    min / max clamping."""
+    tm = getattr(node, "texture_mapping", None)
+    if tm is None:
+        return False
+    return (any(tm.translation) or any(tm.rotation) or tuple(tm.scale) != (1.0, 1.0, 1.0)
+            or (tm.mapping_x, tm.mapping_y, tm.mapping_z) != ("X", "Y", "Z") or tm.use_min or tm.use_max)
 
 
 def _baked_image(material, node, sock):

@@ -376,3 +376,17 @@ def test_a_texture_read_twice_is_evaluated_once(addon):
     program = build_program(mat, TextureTable())[0]
     kinds = [op.kind for op in program.ops]
     assert kinds.count("tex_noise") == 1 and kinds.count("tex_voronoi") == 1, kinds
+
+
+@pytest.mark.parametrize("kind", ['ShaderNodeTexNoise', 'ShaderNodeTexVoronoi', 'ShaderNodeTexChecker'])
+def test_a_texture_nodes_own_texture_mapping_is_named(addon, kind):
+    """Cycles applies a texture node's own TexMapping (node.texture_mapping,
+    which Blender 5.0 shows nowhere: set from Python or old files); it is
+    not read here, so it is named; at the identity nothing is said."""
+    mat, nt, bsdf = _material(f"Mapped{kind}")
+    tex = nt.nodes.new(kind)
+    nt.links.new(tex.outputs["Color"], bsdf.inputs["Color"])
+    assert _convert(mat)[1] == []
+    tex.texture_mapping.scale = (2.0, 1.0, 1.0)
+    warnings = _convert(mat)[1]
+    assert any(tex.name in w and "texture mapping" in w and f"'{mat.name}'" in w for w in warnings), warnings
