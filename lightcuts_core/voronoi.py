@@ -34,7 +34,7 @@ FEATURES = (F1, F2, SMOOTH_F1, DISTANCE_TO_EDGE, N_SPHERE_RADIUS)
 EUCLIDEAN, MANHATTAN, CHEBYCHEV, MINKOWSKI = "EUCLIDEAN", "MANHATTAN", "CHEBYCHEV", "MINKOWSKI"
 METRICS = (EUCLIDEAN, MANHATTAN, CHEBYCHEV, MINKOWSKI)
 MAX_DETAIL = 15.0      # svm_node_tex_voronoi: detail = clamp(detail, 0, 15)
-BLOCK = 4096           # points evaluated together (tex_voronoi)
+BLOCK = 16384          # points evaluated together (tex_voronoi): 1,024, 4,096, 32,768 and all slower (measured)
 START_DISTANCE = _F(8.0)   # minDistance = 8 (larger than any distance within the 3^D cells)
 
 
@@ -213,20 +213,28 @@ def voronoi_smooth_f1(coord, randomness, smoothness, metric, exponent):
     the colour and position mixed by h less that correction / (1 + 3 s)."""
     key, cell, local = _cells(coord)
     n = coord.shape[1]
+    d = coord.shape[0]
     sd = np.full(n, START_DISTANCE)
-    scol = np.zeros((n, 3), _F)
+    scol = np.zeros((3, n), _F)
     spos = np.zeros_like(coord)
-    for offset in _OFFSETS[(coord.shape[0], 2)]:
-        pp = _points(key, offset, randomness)
+    for offset in _OFFSETS[(d, 2)]:
+        k = _shift(key, offset)
+        if d >= 3:
+            # (3D, 4D: the colour is the first three of the same PCG hash as the point's offset)
+            vec = hash_pcg(k).astype(_F) * PCG_TO_FLOAT
+            colour = vec[:3]
+        else:
+            vec = hash_to_vector(k)
+            colour = hash_to_color(k).T
+        pp = offset[:, None] + vec * randomness
         dist = distance(pp, local, metric, exponent)
         h = _smoothstep(_F(0.5) + _F(0.5) * (sd - dist) / smoothness)
         correction = smoothness * h * (_F(1.0) - h)
         sd = _mix(sd, dist, h) - correction
         correction = correction / (_F(1.0) + _F(3.0) * smoothness)
-        colour = hash_to_color(_shift(key, offset))
-        scol = _mix(scol, colour, h[:, None]) - correction[:, None]
+        scol = _mix(scol, colour, h) - correction
         spos = _mix(spos, pp, h) - correction
-    return _Octave(sd, scol, cell + spos)
+    return _Octave(sd, np.ascontiguousarray(scol.T), cell + spos)
 
 
 def voronoi_distance_to_edge(coord, randomness):
