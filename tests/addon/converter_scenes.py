@@ -121,6 +121,10 @@ one variant per plane:
   (Generated) coordinates (Offset 0.3 every 3rd row, a smooth mortar, Bias);
   plane 1 (UVs through Mapping): Squash 1.5 every 2nd row, a sharp mortar,
   its Color1 linked from a Bands Wave;
+- ``procedural_bump``: Bump nodes fed by procedural heights on grey
+  planes: a 3D Noise (Detail 3) on Generated coordinates, **no UV map**
+  (plane 0); a Voronoi Smooth F1 Distance times a Wave, on UVs through
+  Mapping (plane 1); Bump Strength 1, Distance 0.2;
 - ``group``: one node group (Hue/Saturation and Math inside, a colour and
   a float input) used twice per material with different inputs, and a
   nested group.
@@ -136,7 +140,7 @@ import numpy as np
 import texture_scenes as ts
 
 # the kinds test_converters_cycles renders (and make_converter_refs.py makes)
-KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody", "tangent", "window", "noise_texture", "voronoi_texture", "wave_magic", "brick_texture")
+KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody", "tangent", "window", "noise_texture", "voronoi_texture", "wave_magic", "brick_texture", "procedural_bump")
 BENT = ("normal_coords", "normal_node", "vector_transform", "camera_nodes", "fresnel", "backface", "tangent", "window")   # the kinds on bent, tilted, smooth planes
 SAMPLES = 64   # Cycles samples per reference (pixel-centre sampling, suns: no noise but the AA filter's)
 
@@ -210,7 +214,7 @@ def _planes(scene, kind, colour_of):
             ob.scale = (1.0, 0.8, 1.3)
         if kind in ("vector_transform", "tangent"):
             ob.scale = (0.9, 0.75, 0.6)        # (normals: by the inverse transpose)
-        if kind in ("noise_texture", "voronoi_texture", "wave_magic", "brick_texture") and k == 0:
+        if kind in ("noise_texture", "voronoi_texture", "wave_magic", "brick_texture", "procedural_bump") and k == 0:
             ob.data.uv_layers.remove(ob.data.uv_layers[0])     # (no UV map: nothing to bake over)
         if kind == "uv_maps":
             # a second UV map, "Decals": the first rotated by 90 degrees and scaled 1.5
@@ -1033,6 +1037,27 @@ def _brick_texture(nt, k):
     return bricks.outputs["Color"]
 
 
+def _procedural_bump(nt, k):
+    """(the Bump's Normal into the Diffuse BSDF's Normal; the colour a grey)."""
+    bsdf = next(n for n in nt.nodes if n.bl_idname == "ShaderNodeBsdfDiffuse")
+    bump = nt.nodes.new("ShaderNodeBump")
+    bump.inputs["Strength"].default_value = 1.0
+    bump.inputs["Distance"].default_value = 0.2
+    if k == 0:
+        height = _noise_node(nt, "3D", "FBM", Scale=3.0, Detail=3.0).outputs[0]
+    else:
+        coords = nt.nodes.new("ShaderNodeTexCoord")
+        mapping = nt.nodes.new("ShaderNodeMapping")
+        mapping.inputs["Scale"].default_value = (3.0, 2.0, 1.0)
+        nt.links.new(coords.outputs["UV"], mapping.inputs["Vector"])
+        cells = _voronoi_node(nt, "2D", "SMOOTH_F1", mapping.outputs["Vector"], Scale=1.5, Smoothness=1.0)
+        bands = _texture_node(nt, "ShaderNodeTexWave", mapping.outputs["Vector"], {"wave_profile": "SIN"}, Scale=0.4)
+        height = _math(nt, "MULTIPLY", cells.outputs["Distance"], bands.outputs[1])
+    nt.links.new(height, bump.inputs["Height"])
+    nt.links.new(bump.outputs["Normal"], bsdf.inputs["Normal"])
+    return _rgb(nt, 0.6, 0.6, 0.6)
+
+
 def _tangent(nt, k):
     """Two Tangent nodes, 0.5 + 0.4 T each, mixed 60:40 into the colour."""
     def tangent(direction, axis="Z"):
@@ -1146,7 +1171,8 @@ CHAINS = {"hue_sat": _hue_sat, "math": _math_chain, "vector_math": _vector_math,
           "vector_transform": _vector_transform, "camera_nodes": _camera_nodes, "fresnel": _fresnel,
           "normal_map_spaces": _normal_map_spaces, "object_info": _object_info, "backface": _backface, "noise_blackbody": _noise_blackbody, "tangent": _tangent, "window": _window,
           "noise_texture": _noise_texture, "voronoi_texture": _voronoi_texture,
-          "wave_magic": _wave_magic, "brick_texture": _brick_texture}
+          "wave_magic": _wave_magic, "brick_texture": _brick_texture,
+          "procedural_bump": _procedural_bump}
 
 
 def build_scene(kind: str):
