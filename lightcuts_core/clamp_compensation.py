@@ -24,7 +24,12 @@ point at y of weight  w = rho_d(x) (1 - d^2 / d_min^2) / K  (RGB, folded
 into y's rho_d as specular paths fold their throughput), lit by the same
 lights and VPLs (Lightcuts gives L_o(y) = rho_d(y) / pi E(y), direct and
 clamped indirect). The estimate is unbiased for the first level of the
-clamp. The clamp at y removes its share of L_o(y) again; a second level
+clamp. Of a point's hits at most KEPT_POINTS become points, drawn in
+proportion to their weights (resampled importance, Talbot et al. 2005;
+resample_hits), each of weight rho_d(x) S / KEPT_POINTS, S the sum of
+its hits' (1 - d^2 / d_min^2) / K: still unbiased, the points' cuts (the
+cost) bounded while K rays (cheap) take the hit-or-miss variance down
+(16 rays, 2 points: docs/ACCURACY.md, "Issue 16 item 3, session 16"). The clamp at y removes its share of L_o(y) again; a second level
 (LEVELS = 2) gathers it back the same way: SECOND_LEVEL_RAYS cosine rays
 from each y, a point z at d(y, z) < d_min of weight
 w_z = w_y rho_d(y) (1 - d^2 / d_min^2) / K_2 (y's weighted rho_d as x's).
@@ -67,6 +72,13 @@ _PATH_LEVEL = np.uint64(0xC1A4 << 16)      # + i: the i-th point from a source p
 # compensated: the product of three fractions), SECOND_LEVEL_RAYS per point.
 LEVELS = COMPENSATION_LEVELS
 SECOND_LEVEL_RAYS = 1
+# The first level keeps at most KEPT_POINTS points per shading point of
+# the hits of its n_rays rays (the setting), resampled (resample_hits):
+# the points' cuts are the compensation's cost, the rays cheap. None: every
+# hit kept (as before session 16). 2 by measurement (docs/ACCURACY.md, "Issue
+# 16 item 3, session 16").
+KEPT_POINTS = 2
+_PATH_RESAMPLE = np.uint64(0xC1A5 << 16)   # + j: the j-th draw among a point's hits
 
 
 def compensation_rays(points: ShadingPoints, point_ids: np.ndarray, n_rays: int, offset: float):
@@ -93,11 +105,68 @@ def compensation_rays(points: ShadingPoints, point_ids: np.ndarray, n_rays: int,
     return parent, np.ascontiguousarray(origin, np.float32), np.ascontiguousarray(d, np.float32)
 
 
-def _level(points, point_ids, k, scene, tracer, tri_normal_geo, surface_points, d_min, offset, level=1):
+def resample_hits(par, scalar, source_ids, keep):
+    """Which hits to keep, at most ``keep`` per source point, and their
+    weights: (rows (H',) int64 into the hits, weight (H',) float64).
+
+    par (H,) int64 sorted: each hit's source point; scalar (H,) float64 >= 0
+    its estimate's scalar factor s_i (falloff x coverage / rays: the hit's
+    weight without rho_d(x)); source_ids (P,) uint64 the source points'
+    keys. A source with at most ``keep`` hits keeps them all, s_i as
+    they are. One with n > keep hits draws ``keep`` of them with
+    replacement, hit i with probability s_i / S (S = sum of its s_i:
+    resampled importance, Talbot et al. 2005), each draw of weight S /
+    keep; a hit drawn m times is one point of weight m S / keep. Given
+    the rays, the expectation over the draws is
+
+        E[sum_j (S / keep) L_j] = keep (S / keep) sum_i (s_i / S) L_i = sum_i s_i L_i,
+
+    the estimate of every hit, so the compensation stays unbiased while its
+    points (their cuts: the cost) are bounded by ``keep`` per point and the
+    rays' hit-or-miss variance falls with the rays traced."""
+    h = par.size
+    if h == 0:
+        return np.zeros(0, np.int64), np.zeros(0)
+    start = np.flatnonzero(np.r_[True, par[1:] != par[:-1]])
+    count = np.diff(np.r_[start, h])
+    big = count > keep
+    if not big.any():
+        return np.arange(h), scalar
+    group = np.repeat(np.arange(start.size), count)
+    small_rows = np.flatnonzero(~big[group])
+    # the sources to resample: their hits' cumulative s, globally (a run per source)
+    b = np.flatnonzero(big)
+    rows_b = np.flatnonzero(big[group])                  # their hits, in order
+    cum = np.cumsum(scalar[rows_b])
+    run_first = np.r_[0, np.cumsum(count[b])[:-1]]       # each source's first row in rows_b
+    before = np.where(run_first > 0, cum[run_first - 1], 0.0)
+    total = cum[run_first + count[b] - 1] - before        # S per source
+    ids = _mix(source_ids[par[start[b]]][:, None], _PATH_RESAMPLE + np.arange(keep, dtype=np.uint64)[None, :])
+    u = (np.arange(keep)[None, :] + _uniform(ids, 1)) / keep      # stratified draws in [0, 1)
+    target = before[:, None] + u * total[:, None]                  # (B, keep) on the cumulative axis
+    pick = np.searchsorted(cum, target.reshape(-1), side="right")
+    last = (run_first + count[b] - 1)[:, None]
+    pick = np.minimum(pick.reshape(b.size, keep), last).reshape(-1)   # (rounding at the run's end)
+    draw_w = np.repeat(total / keep, keep)
+    live = draw_w > 0
+    pick, draw_w = pick[live], draw_w[live]
+    # a hit drawn m times: one point of weight m S / keep
+    uniq, inv = np.unique(pick, return_inverse=True)
+    w_b = np.bincount(inv.reshape(-1), weights=draw_w, minlength=uniq.size)
+    rows = np.concatenate([small_rows, rows_b[uniq]])
+    weight = np.concatenate([scalar[small_rows], w_b])
+    order = np.argsort(rows, kind="stable")
+    return rows[order], weight[order]
+
+
+def _level(points, point_ids, k, scene, tracer, tri_normal_geo, surface_points, d_min, offset, level=1,
+           keep=None):
     """One level of compensation from ``points`` (their rho_d already
     weighted): k cosine rays each; (the secondary points at the hits closer
     than d_min with rho_d(y) x w folded in, (Y,) index of each one's source
-    point, rays traced), or (None, None, rays) when none.
+    point, rays traced), or (None, None, rays) when none. keep: at most
+    that many points per source point, resampled from its hits
+    (resample_hits); None: every hit.
 
     A hit of coverage alpha < 1 (Blender's alpha: the BSDF weighted alpha,
     a transparent BSDF 1 - alpha, as Cycles' paths pass it) takes alpha of
@@ -124,12 +193,13 @@ def _level(points, point_ids, k, scene, tracer, tri_normal_geo, surface_points, 
         par = parent[hit]
         # w = rho_d(x) (1 - d^2/d_min^2) / K, times y's coverage alpha and
         # what the surfaces before y let through
-        w = points.diffuse[par].astype(np.float64) * (falloff * alpha * through[hit] / k)[:, None]
-        keep = np.flatnonzero((w.max(1) > 0) & (y.diffuse.max(1) > 0))
-        if keep.size:
-            found.append(y.take(keep))
-            weights.append(w[keep])
-            sources.append(par[keep])
+        sc = falloff * alpha * through[hit] / k
+        w = points.diffuse[par].astype(np.float64) * sc[:, None]
+        live = np.flatnonzero((w.max(1) > 0) & (y.diffuse.max(1) > 0))
+        if live.size:
+            found.append(y.take(live))
+            weights.append(sc[live])
+            sources.append(par[live])
         on = np.flatnonzero(alpha < 1) if layer < TRANSPARENT_SHADOW_LAYERS else np.zeros(0, np.int64)
         if on.size == 0:
             break
@@ -143,11 +213,17 @@ def _level(points, point_ids, k, scene, tracer, tri_normal_geo, surface_points, 
     if not found:
         return None, None, traced
     y = _concat_points(found) if len(found) > 1 else found[0]
-    w = np.concatenate(weights)
+    sc = np.concatenate(weights)
     par = np.concatenate(sources)
     if len(found) > 1:                        # (sorted by source point, as one layer's hits are)
         order = np.argsort(par, kind="stable")
-        y, w, par = y.take(order), w[order], par[order]
+        y, sc, par = y.take(order), sc[order], par[order]
+    if keep is not None:                      # at most `keep` points per source (resample_hits)
+        rows, sc = resample_hits(par, sc, point_ids, int(keep))
+        if rows.size != par.size:
+            y, par = y.take(rows), par[rows]
+    # w = rho_d(x) (1 - d^2/d_min^2) alpha (through) / K (or its resampled S / keep)
+    w = points.diffuse[par].astype(np.float64) * sc[:, None]
     # diffuse lobe only: rho_s = 0, no GGX lobe. Its object: the level's
     # receiver column (lightsets._with_vpl_levels: a level-l point sees the
     # copies of the VPLs of depth <= k - l, the bounce limit)
@@ -183,7 +259,10 @@ def compensate(paths: CameraPaths, scene, tracer, tri_normal_geo, surface_points
     point_ids = _mix(seeded[paths.sample], rank.astype(np.uint64))
     traced = 0
     added, owners = [], []                 # the levels' points and their indices into ``points``' samples
-    src, src_ids, src_owner, k = points, point_ids, np.arange(len(points)), int(n_rays)
+    src, src_ids, src_owner = points, point_ids, np.arange(len(points))
+    # the first level: n_rays rays, at most KEPT_POINTS points kept of each point's hits
+    k = int(n_rays)
+    keep = KEPT_POINTS if KEPT_POINTS is not None and k > KEPT_POINTS else None
     levels = LEVELS
     if getattr(scene, "vpl_level", None) is not None and int(getattr(scene, "vpl_bounces", 0)) > 0:
         # a level-l point's direct light has l diffuse bounces: at most k
@@ -191,14 +270,14 @@ def compensate(paths: CameraPaths, scene, tracer, tri_normal_geo, surface_points
         levels = min(LEVELS, int(scene.vpl_bounces))
     for level in range(1, levels + 1):
         ys, par, rays = _level(src, src_ids, k, scene, tracer, tri_normal_geo, surface_points, d_min, offset,
-                               level)
+                               level, keep)
         traced += rays
         if ys is None:
             break
         added.append(ys)
         owners.append(src_owner[par])
         # the next level from these points (their weight already folded in)
-        src, src_owner, k = ys, src_owner[par], SECOND_LEVEL_RAYS
+        src, src_owner, k, keep = ys, src_owner[par], SECOND_LEVEL_RAYS, None
         # a point's key: its source's and its rank among the source's points
         # (par is sorted: the same whatever the order of the pixels)
         rank = np.arange(len(par)) - np.searchsorted(par, par, side="left")

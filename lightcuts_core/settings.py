@@ -112,8 +112,10 @@ class RenderSettings:
     # The clamp's bias compensation (clamp_compensation.py; Kollig & Keller
     # 2004): cosine rays per shading point that gather back, from surfaces
     # closer than the clamp distance, the light the clamp removes; 0: none.
-    # 4 by measurement (docs/PERFORMANCE.md, "The clamp's compensation").
-    vpl_compensation: int = _setting(4, 0, 256)
+    # Of each point's hits at most clamp_compensation.KEPT_POINTS (2) become
+    # points (resampled). 16 by measurement (docs/ACCURACY.md, "Issue 16
+    # item 3, session 16"; 4 rays, every hit kept, before).
+    vpl_compensation: int = _setting(16, 0, 256)
     # Data passes from the primary hits (aovs.py: "depth", "mist", "normal",
     # ...), and the mist pass's settings (aovs.MistSettings; None = Blender's
     # defaults).

@@ -90,9 +90,11 @@ def test_the_second_level_gathers_back_the_clamp_at_the_compensation_points(corn
 def test_compensation_points_are_diffuse_near_and_weighted_by_the_falloff(cornell, monkeypatch):
     """Every added point of the first level lies closer than d_min to its
     parent, has no glossy lobe, and its weight is at most rho_d(x) / K (the
-    falloff is <= 1)."""
+    falloff is <= 1). (Every hit of K rays kept: KEPT_POINTS None; the
+    resampled points: the next test.)"""
     from lightcuts_core import clamp_compensation
     monkeypatch.setattr(clamp_compensation, "LEVELS", 1)
+    monkeypatch.setattr(clamp_compensation, "KEPT_POINTS", None)
     renderer = Renderer(cornell)
     settings = RenderSettings(**REF)
     setup = renderer.light_setup(settings.resolve()[0])
@@ -117,6 +119,65 @@ def test_compensation_points_are_diffuse_near_and_weighted_by_the_falloff(cornel
     if far.any():
         ratio = pts.diffuse.max(1) / (out.points.diffuse[parent].max(1) * scene.mat_diffuse.max() / k)
         assert ratio[far].max() <= 1 - 0.81 + 1e-4
+
+
+def test_resampled_points_are_at_most_kept_per_point_and_weigh_what_their_rays_found(cornell):
+    """With K = 16 rays and at most 2 points kept (clamp_compensation._level,
+    resample_hits) each shading point gets at most 2 points of its hits:
+    every one near and diffuse, and a point's kept points weigh together at
+    most rho_d(x) rho_max (the falloff and the share of rays that hit <= 1)."""
+    from lightcuts_core import clamp_compensation
+    renderer = Renderer(cornell)
+    settings = RenderSettings(**REF).resolve()[0]
+    scene = renderer.light_setup(settings).scene
+    _, _, paths = renderer._camera_paths(scene, settings, None)
+    points = paths.points
+    d_min, k, kept = 0.1 * scene.diagonal(), 16, 2
+    ids = np.arange(len(points), dtype=np.uint64)
+    y, par, rays = clamp_compensation._level(points, ids, k, scene, renderer.tracer, renderer.tri_normal_geo,
+                                             surface_points, d_min, renderer.offset_scale, 1, kept)
+    per_source = np.bincount(par, minlength=len(points))
+    assert per_source.max() <= kept and (per_source == kept).any()    # resampled where more than 2 rays hit
+    assert rays >= k * np.count_nonzero(per_source)
+    assert not y.specular.any()
+    dist = np.linalg.norm(points.position[par] - y.position, axis=1)
+    assert dist.max() < d_min * (1 + 1e-4)
+    summed = np.zeros((len(points), 3))
+    np.add.at(summed, par, y.diffuse.astype(np.float64))
+    assert np.all(summed <= points.diffuse * scene.mat_diffuse.max() * (1 + 1e-5))
+
+
+def test_resampling_keeps_the_estimate_of_every_hit_in_expectation():
+    """resample_hits (resampled importance): over many draws the mean of
+    sum_j w_j L_j equals sum_i s_i L_i of all the hits, for any L; a source
+    with at most `keep` hits keeps them unchanged; at most `keep` per source."""
+    from lightcuts_core.clamp_compensation import resample_hits
+    rng = np.random.default_rng(3)
+    counts = np.array([1, 3, 4, 9, 17, 40])
+    par = np.repeat(np.arange(counts.size), counts)
+    scalar = rng.uniform(0, 1, par.size) * (rng.uniform(size=par.size) > 0.1)   # some zero weights
+    value = rng.lognormal(0, 1, par.size)                                       # L_i
+    exact = np.bincount(par, weights=scalar * value)
+    keep, trials = 4, 4000
+    got = np.zeros(counts.size)
+    got2 = np.zeros(counts.size)
+    for t in range(trials):
+        ids = np.arange(counts.size, dtype=np.uint64) + np.uint64(1000 * t)
+        rows, w = resample_hits(par, scalar, ids, keep)
+        assert np.all(np.diff(rows) > 0)                      # distinct hits, in order
+        assert np.bincount(par[rows], minlength=counts.size).max() <= keep
+        est = np.bincount(par[rows], weights=w * value[rows], minlength=counts.size)
+        got += est
+        got2 += est * est
+        if t == 0:                                            # the small sources: every hit, as it is
+            small = np.isin(par, np.flatnonzero(counts <= keep))
+            np.testing.assert_array_equal(rows[np.isin(par[rows], np.flatnonzero(counts <= keep))],
+                                          np.flatnonzero(small))
+            np.testing.assert_array_equal(w[np.isin(par[rows], np.flatnonzero(counts <= keep))], scalar[small])
+    mean = got / trials
+    se = np.sqrt(np.maximum(got2 / trials - mean ** 2, 0) / trials)
+    assert np.all(np.abs(mean - exact) <= 4 * se + 1e-12 * exact)
+    assert np.any(se > 0)                                     # the large sources do vary (the test can fail)
 
 
 def test_the_compensated_light_is_all_in_the_indirect_pass(cornell, unclamped):

@@ -106,7 +106,7 @@ def main(argv=None):
     yr = read_rgb(args.ref).astype(np.float64) @ LUMINANCE64
     m = yr.mean()
     print(f"gi_decompose: {exported.scene.width} x {exported.scene.height}, one thread, settings {args.set!r}, "
-          f"compensation points kept per point {clamp_compensation.KEPT_POINTS or 'all'}")
+          f"compensation points kept per point {getattr(clamp_compensation, 'KEPT_POINTS', None) or 'all'}")
 
     def run(vpl_seed, cseed, forest_seed=0):
         comp_seed["value"] = cseed
