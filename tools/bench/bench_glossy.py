@@ -46,6 +46,7 @@ def export(width, height):
     scene.lightcuts.glossy_samples = 0
     engine = importlib.import_module("lightcuts_addon.engine")
     engine.LAST_RENDER = {}
+    engine.KEEP_EXPORT = True   # (LAST_RENDER keeps the exported scene only with it, 3c025d6)
     bpy.ops.render.render()
     if engine.LAST_RENDER.get("error") or engine.LAST_RENDER.get("scene") is None:
         raise SystemExit(f"export failed: {engine.LAST_RENDER.get('error')}")
