@@ -49,6 +49,7 @@ from . import noise as _noise
 from . import voronoi as _voronoi
 from . import wave as _wave
 from . import textures as _textures
+from . import texture_mapping as _texture_mapping
 from .shading import LUMINANCE
 MAX_EXPONENT = 10000.0
 
@@ -1489,6 +1490,14 @@ def _tex_white_noise(ctx, args, p):
     keys = {1: (w,), 2: (v[:, 0], v[:, 1]), 3: (v[:, 0], v[:, 1], v[:, 2]),
             4: (v[:, 0], v[:, 1], v[:, 2], w)}[int(p["dimensions"])]
     return _hash.hash_float_to_float3(*keys), _hash.hash_float_to_float(*keys)
+
+
+@_op("tex_mapping", 1)
+def _tex_mapping(ctx, args, p):
+    """A texture node's own TexMapping (lightcuts_core.texture_mapping,
+    Cycles' NODE_TEXTURE_MAPPING): args vector; params matrix (12 floats,
+    the 3 x 4 M row by row), normalize (the Normal type). Output M v (P,3)."""
+    return _texture_mapping.apply(p["matrix"], _v(args[0], ctx.n), bool(p.get("normalize", False))),
 
 
 @_op("tex_noise", 2)

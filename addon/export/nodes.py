@@ -50,6 +50,7 @@ from dataclasses import dataclass
 import numpy as np
 from lightcuts_core import shader_nodes
 from lightcuts_core.textures import ImageTexture
+from lightcuts_core.texture_mapping import TextureMapping
 
 LUT_SIZE = 256  # Cycles' RAMP_TABLE_SIZE
 _LINEAR_SPACES = {"Non-Color", "Linear Rec.709", "Linear", "Raw", "Linear CIE-XYZ D65",
@@ -344,8 +345,15 @@ class ProgramBuilder:
         if self.linked(sock) or (sock is not None and
                                  _source(sock, self.path).default.as_pointer() != sock.as_pointer()):
             # (linked, or fed by a Group node's unlinked input: its value)
-            return self.input(node, key, 'vector')
-        return self.attribute(default_attr)
+            vector = self.input(node, key, 'vector')
+        else:
+            vector = self.attribute(default_attr)
+        mapping = _texture_mapping(node)
+        if mapping is None or mapping.skip():
+            return vector
+        # Cycles: the node's own TexMapping before the texture (TextureMapping::compile_begin)
+        return self.emit("tex_mapping", [vector], {"matrix": [float(x) for x in mapping.matrix().ravel()],
+                                                   "normalize": mapping.type == "NORMAL"})
 
     def linked(self, sock) -> bool:
         """Whether a node's output feeds ``sock`` (through groups too)."""
@@ -446,11 +454,13 @@ class ProgramBuilder:
         kind = node.bl_idname
         name = sock.name
         method = getattr(self, "_n_" + kind, None)
-        if method is not None and _has_texture_mapping(node):
-            # Cycles applies a texture node's own TexMapping (set from Python or
-            # old files; Blender 5.0 shows it nowhere) before the texture: not read here
-            self.problems.append(f"the texture mapping (translation, rotation, scale, axes or clamping of its "
-                                 f"'texture_mapping') of {node.name} is ignored")
+        tm = getattr(node, "texture_mapping", None)
+        if method is not None and tm is not None and (tm.use_min or tm.use_max or tm.mapping != 'FLAT'):
+            # (Cycles' sync, blender/shader.cpp get_tex_mapping, reads neither: as Cycles, ignored)
+            what = [w for w, on in (("use_min", tm.use_min), ("use_max", tm.use_max),
+                                    (f"mapping {tm.mapping}", tm.mapping != 'FLAT')) if on]
+            self.problems.append(f"{', '.join(what)} of the texture mapping ('texture_mapping') of {node.name} "
+                                 "is ignored (Cycles 5.0.1 does not read it either)")
         if method is None:
             if sock.type == 'SHADER':
                 self.problems.append(f"shader node '{node.name}' ({kind}) is not supported; using grey "
@@ -1061,15 +1071,15 @@ class ProgramBuilder:
                           "filter_width": filter_width}, varying=True)
 
 
-def _has_texture_mapping(node) -> bool:
-    """Whether a texture node's own TexMapping (node.texture_mapping) is not
-    the identity: any translation, rotation, scale != 1, remapped axes or
-    min / max clamping."""
+def _texture_mapping(node):
+    """The lightcuts_core.texture_mapping.TextureMapping of a texture node's
+    own TexMapping (node.texture_mapping: what Cycles reads of it), or None
+    for a node without one."""
     tm = getattr(node, "texture_mapping", None)
     if tm is None:
-        return False
-    return (any(tm.translation) or any(tm.rotation) or tuple(tm.scale) != (1.0, 1.0, 1.0)
-            or (tm.mapping_x, tm.mapping_y, tm.mapping_z) != ("X", "Y", "Z") or tm.use_min or tm.use_max)
+        return None
+    return TextureMapping(tuple(tm.translation), tuple(tm.rotation), tuple(tm.scale), tm.vector_type,
+                          (tm.mapping_x, tm.mapping_y, tm.mapping_z))
 
 
 def _baked_image(material, node, sock):

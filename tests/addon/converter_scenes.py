@@ -125,6 +125,15 @@ one variant per plane:
   planes: a 3D Noise (Detail 3) on Generated coordinates, **no UV map**
   (plane 0); a Voronoi Smooth F1 Distance times a Wave, on UVs through
   Mapping (plane 1); Bump Strength 1, Distance 0.2;
+- ``texture_mapping``: texture nodes' own TexMapping (node.texture_mapping,
+  lightcuts_core.texture_mapping). Plane 0 has no UV map: a 3D Noise Color on
+  the default (Generated) coordinates through a Texture-type mapping
+  (translation, rotation, scale) mixed towards green by a Voronoi F1
+  Distance on Object coordinates through a Point-type mapping; plane 1
+  (UVs): a spherical Gradient's Fac through a Texture-type mapping with
+  swapped axes, translation, rotation and scale mixing two colours, times a
+  Brick (smooth mortar) through a Vector-type mapping (its translation
+  unused, Z unmapped);
 - ``group``: one node group (Hue/Saturation and Math inside, a colour and
   a float input) used twice per material with different inputs, and a
   nested group.
@@ -140,7 +149,7 @@ import numpy as np
 import texture_scenes as ts
 
 # the kinds test_converters_cycles renders (and make_converter_refs.py makes)
-KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody", "tangent", "window", "noise_texture", "voronoi_texture", "wave_magic", "brick_texture", "procedural_bump")
+KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody", "tangent", "window", "noise_texture", "voronoi_texture", "wave_magic", "brick_texture", "procedural_bump", "texture_mapping")
 BENT = ("normal_coords", "normal_node", "vector_transform", "camera_nodes", "fresnel", "backface", "tangent", "window")   # the kinds on bent, tilted, smooth planes
 SAMPLES = 64   # Cycles samples per reference (pixel-centre sampling, suns: no noise but the AA filter's)
 
@@ -214,7 +223,8 @@ def _planes(scene, kind, colour_of):
             ob.scale = (1.0, 0.8, 1.3)
         if kind in ("vector_transform", "tangent"):
             ob.scale = (0.9, 0.75, 0.6)        # (normals: by the inverse transpose)
-        if kind in ("noise_texture", "voronoi_texture", "wave_magic", "brick_texture", "procedural_bump") and k == 0:
+        if kind in ("noise_texture", "voronoi_texture", "wave_magic", "brick_texture", "procedural_bump",
+                    "texture_mapping") and k == 0:
             ob.data.uv_layers.remove(ob.data.uv_layers[0])     # (no UV map: nothing to bake over)
         if kind == "uv_maps":
             # a second UV map, "Decals": the first rotated by 90 degrees and scaled 1.5
@@ -1037,6 +1047,34 @@ def _brick_texture(nt, k):
     return bricks.outputs["Color"]
 
 
+def _set_mapping(node, kind, translation=(0.0, 0.0, 0.0), rotation=(0.0, 0.0, 0.0), scale=(1.0, 1.0, 1.0),
+                 axes=("X", "Y", "Z")):
+    tm = node.texture_mapping
+    tm.vector_type = kind
+    tm.translation, tm.rotation, tm.scale = translation, rotation, scale
+    tm.mapping_x, tm.mapping_y, tm.mapping_z = axes
+    return node
+
+
+def _texture_mapping(nt, k):
+    coords = nt.nodes.new("ShaderNodeTexCoord")
+    if k == 0:
+        colour = _set_mapping(_noise_node(nt, "3D", "FBM", Scale=3.0, Detail=2.5), "TEXTURE", (0.2, -0.1, 0.3),
+                              (0.3, -0.4, 0.6), (1.5, 0.6, 1.2))
+        cells = _set_mapping(_voronoi_node(nt, "3D", "F1", coords.outputs["Object"], Scale=1.5), "POINT",
+                             (0.0, 0.3, 0.0), (0.0, 0.0, 0.7), (2.0, 0.7, 1.0))
+        return _mix_node(nt, "RGBA", "MIX", cells.outputs["Distance"], colour.outputs["Color"], (0.2, 0.8, 0.3, 1.0))
+    # (smooth patterns: a sharp edge through a pixel's centre is AA noise, not the mapping)
+    sphere = _set_mapping(_texture_node(nt, "ShaderNodeTexGradient", coords.outputs["UV"],
+                                        {"gradient_type": "SPHERICAL"}),
+                          "TEXTURE", (0.3, 0.5, 0.0), (0.0, 0.0, 0.35), (1.6, 0.9, 1.0), ("Y", "X", "Z"))
+    tint = _mix_node(nt, "RGBA", "MIX", sphere.outputs["Fac"], (0.2, 0.4, 0.8, 1.0), (0.9, 0.6, 0.2, 1.0))
+    bricks = _set_mapping(_texture_node(nt, "ShaderNodeTexBrick", coords.outputs["UV"], Scale=2.0,
+                                        Mortar=(0.5, 0.5, 0.5, 1.0), **{"Mortar Smooth": 0.8, "Mortar Size": 0.05}),
+                          "VECTOR", (5.0, 5.0, 5.0), (0.0, 0.0, -0.5), (3.0, 2.0, 1.0), ("X", "Y", "NONE"))
+    return _mix_node(nt, "RGBA", "MULTIPLY", 1.0, tint, bricks.outputs["Color"])
+
+
 def _procedural_bump(nt, k):
     """(the Bump's Normal into the Diffuse BSDF's Normal; the colour a grey)."""
     bsdf = next(n for n in nt.nodes if n.bl_idname == "ShaderNodeBsdfDiffuse")
@@ -1172,7 +1210,7 @@ CHAINS = {"hue_sat": _hue_sat, "math": _math_chain, "vector_math": _vector_math,
           "normal_map_spaces": _normal_map_spaces, "object_info": _object_info, "backface": _backface, "noise_blackbody": _noise_blackbody, "tangent": _tangent, "window": _window,
           "noise_texture": _noise_texture, "voronoi_texture": _voronoi_texture,
           "wave_magic": _wave_magic, "brick_texture": _brick_texture,
-          "procedural_bump": _procedural_bump}
+          "procedural_bump": _procedural_bump, "texture_mapping": _texture_mapping}
 
 
 def build_scene(kind: str):

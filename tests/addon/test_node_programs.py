@@ -378,15 +378,27 @@ def test_a_texture_read_twice_is_evaluated_once(addon):
     assert kinds.count("tex_noise") == 1 and kinds.count("tex_voronoi") == 1, kinds
 
 
-@pytest.mark.parametrize("kind", ['ShaderNodeTexNoise', 'ShaderNodeTexVoronoi', 'ShaderNodeTexChecker'])
-def test_a_texture_nodes_own_texture_mapping_is_named(addon, kind):
+@pytest.mark.parametrize("kind", ['ShaderNodeTexNoise', 'ShaderNodeTexVoronoi', 'ShaderNodeTexChecker',
+                                  'ShaderNodeTexBrick'])
+def test_a_texture_nodes_own_texture_mapping_is_applied(addon, kind):
     """Cycles applies a texture node's own TexMapping (node.texture_mapping,
-    which Blender 5.0 shows nowhere: set from Python or old files); it is
-    not read here, so it is named; at the identity nothing is said."""
+    which Blender 5.0 shows nowhere: set from Python or old files) to the
+    Vector before the texture: one tex_mapping op, at the identity none.
+    Its min / max clamping Cycles does not read (nor do we): named."""
     mat, nt, bsdf = _material(f"Mapped{kind}")
     tex = nt.nodes.new(kind)
     nt.links.new(tex.outputs["Color"], bsdf.inputs["Color"])
-    assert _convert(mat)[1] == []
+    from lightcuts_addon.export.nodes import TextureTable, build_program
+    kinds = [op.kind for op in build_program(mat, TextureTable())[0].ops]
+    assert "tex_mapping" not in kinds and _convert(mat)[1] == []
     tex.texture_mapping.scale = (2.0, 1.0, 1.0)
+    tex.texture_mapping.mapping_y = 'Z'
+    ops = [op for op in build_program(mat, TextureTable())[0].ops if op.kind == "tex_mapping"]
+    assert len(ops) == 1, [op.kind for op in build_program(mat, TextureTable())[0].ops]
+    # POINT (Blender's default type): x' = 2 x, y' = z, z' = z
+    want = [[2, 0, 0, 0], [0, 0, 1, 0], [0, 0, 1, 0]]
+    np.testing.assert_allclose(np.reshape(ops[0].params["matrix"], (3, 4)), want, atol=1e-7)
+    assert not [w for w in _convert(mat)[1] if "texture mapping" in w]
+    tex.texture_mapping.use_min = True
     warnings = _convert(mat)[1]
-    assert any(tex.name in w and "texture mapping" in w and f"'{mat.name}'" in w for w in warnings), warnings
+    assert any(tex.name in w and "use_min" in w and f"'{mat.name}'" in w for w in warnings), warnings

@@ -11,11 +11,12 @@ own. Saved as tests/data/cycles_noise_points.npz: "P" (N, 3) and one
 channel; a Voronoi Texture's outputs as "<case>:<output>", a float output
 in all three channels; a Wave's Color as "wave_<case>", a Magic's Color and
 Fac as "magic_<case>" and "magic_<case>:Fac", a Brick's likewise as
-"brick_<case>"), with the cases' settings as JSON ("cases",
-"voronoi_cases", "wave_cases", "magic_cases", "brick_cases");
+"brick_<case>"; a texture with its own TexMapping as "texmap_<case>"),
+with the cases' settings as JSON ("cases", "voronoi_cases", "wave_cases",
+"magic_cases", "brick_cases", "texmap_cases");
 tests/core/test_noise.py, test_voronoi.py, test_wave_magic.py and
-test_brick.py evaluate lightcuts_core.noise, .voronoi, .wave, .magic and
-.brick at the same positions.
+test_brick.py, test_texture_mapping.py evaluate lightcuts_core.noise,
+.voronoi, .wave, .magic, .brick and .texture_mapping at the same positions.
 """
 
 from __future__ import annotations
@@ -125,6 +126,26 @@ BRICK_CASES = {
 BRICK_COLOURS = {"Color1": (0.8, 0.3, 0.1, 1.0), "Color2": (0.2, 0.6, 0.9, 1.0), "Mortar": (0.05, 0.9, 0.4, 1.0)}
 
 
+# name -> a texture node with its own TexMapping (node.texture_mapping): "node" the kind
+# (Noise 3D, Voronoi 3D F1 or Checker, at the node's settings of "inputs"), the mapping's
+# vector type, translation, rotation, scale and axes
+TEXMAP_CASES = {
+    "point_trs": dict(node="ShaderNodeTexNoise", inputs={"Scale": 2.5, "Detail": 1.0}, type="POINT",
+                      translation=(0.3, -0.2, 0.5), rotation=(0.4, -0.7, 1.1), scale=(1.5, 0.7, 2.0)),
+    "texture_trs": dict(node="ShaderNodeTexNoise", inputs={"Scale": 2.5, "Detail": 1.0}, type="TEXTURE",
+                        translation=(0.3, -0.2, 0.5), rotation=(0.4, -0.7, 1.1), scale=(1.5, 0.7, 2.0)),
+    "vector_axes": dict(node="ShaderNodeTexNoise", inputs={"Scale": 3.0, "Detail": 0.5}, type="VECTOR",
+                        translation=(1.0, 1.0, 1.0), rotation=(0.2, 0.5, -0.3), scale=(2.0, 1.0, 0.5),
+                        axes=("Z", "X", "NONE")),
+    "normal": dict(node="ShaderNodeTexNoise", inputs={"Scale": 2.0, "Detail": 1.0}, type="NORMAL",
+                   rotation=(0.3, 0.0, 0.8), scale=(1.0, 3.0, 0.5)),
+    "checker_texture": dict(node="ShaderNodeTexChecker", inputs={"Scale": 3.0}, type="TEXTURE",
+                            rotation=(0.0, 0.0, 0.5), scale=(2.0, 1.0, -1.0), axes=("Y", "X", "Z")),
+    "voronoi_point": dict(node="ShaderNodeTexVoronoi", inputs={"Scale": 2.0}, type="POINT",
+                          translation=(0.0, 0.4, 0.0), rotation=(0.0, 0.6, 0.0), scale=(0.5, 2.0, 1.0)),
+}
+
+
 def build():
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
@@ -211,6 +232,19 @@ def build():
                 setattr(node, key, value)
         aov(f"brick_{name}", node.outputs["Color"])
         aov(f"brick_{name}:Fac", node.outputs[1])
+    for name, case in TEXMAP_CASES.items():
+        node = nt.nodes.new(case["node"])
+        sockets = {s.name: s for s in node.inputs}
+        nt.links.new(geo.outputs["Position"], sockets["Vector"])
+        for key, value in case["inputs"].items():
+            sockets[key].default_value = value
+        tm = node.texture_mapping
+        tm.vector_type = case["type"]
+        tm.translation = case.get("translation", (0.0, 0.0, 0.0))
+        tm.rotation = case.get("rotation", (0.0, 0.0, 0.0))
+        tm.scale = case.get("scale", (1.0, 1.0, 1.0))
+        tm.mapping_x, tm.mapping_y, tm.mapping_z = case.get("axes", ("X", "Y", "Z"))
+        aov(f"texmap_{name}", node.outputs["Color"])
     plane.data.materials.append(mat)
     cam = bpy.data.cameras.new("Cam")
     cam.type = "ORTHO"
@@ -244,6 +278,7 @@ def main():
     voronoi = [f"{name}:{out}" for name, case in VORONOI_CASES.items() for out in case["outputs"]]
     others = [f"wave_{n}" for n in WAVE_CASES] + [x for n in MAGIC_CASES for x in (f"magic_{n}", f"magic_{n}:Fac")]
     others += [x for n in BRICK_CASES for x in (f"brick_{n}", f"brick_{n}:Fac")]
+    others += [f"texmap_{n}" for n in TEXMAP_CASES]
     for name in ["P", *NOISE_CASES, *voronoi, *others]:
         chans = [next(v for k, v in planes.items() if k.split(".")[-2:] == [name, c]) for c in "RGB"]
         arrays[name] = np.stack(chans, axis=-1).reshape(-1, 3).astype(np.float32)
@@ -251,6 +286,7 @@ def main():
     arrays["voronoi_cases"] = np.array(json.dumps(VORONOI_CASES))
     arrays["wave_cases"] = np.array(json.dumps(WAVE_CASES))
     arrays["magic_cases"] = np.array(json.dumps(MAGIC_CASES))
+    arrays["texmap_cases"] = np.array(json.dumps(TEXMAP_CASES))
     arrays["brick_cases"] = np.array(json.dumps({"cases": BRICK_CASES, "colours": BRICK_COLOURS}))
     target = os.path.join(HERE, "cycles_noise_points.npz")
     tmp_target = target + ".tmp.npz"
