@@ -1,4 +1,4 @@
-"""Node graphs the core does not evaluate (Gabor, an Environment or IES texture...)
+"""Node graphs the core does not evaluate (an Environment or IES texture on a surface...)
 baked to images with Blender's own Cycles bake, then looked up per hit.
 
 For every mesh object with a UV map and every material socket fed by an
@@ -255,7 +255,7 @@ def _bake_one(scene, ob, material, node, out, name, resolution):
 
 
 class LIGHTCUTS_OT_bake_procedurals(bpy.types.Operator):
-    """Bake the node graphs Lightcuts does not evaluate (Gabor...) to images with Cycles"""
+    """Bake the node graphs Lightcuts does not evaluate (an Environment texture on a surface...) to images with Cycles"""
 
     bl_idname = "lightcuts.bake_procedurals"
     bl_label = "Bake Lightcuts Procedurals"

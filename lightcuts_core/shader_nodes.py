@@ -42,6 +42,7 @@ import numpy as np
 
 from . import blackbody as _blackbody
 from . import brick as _brick
+from . import gabor as _gabor
 from . import hash as _hash
 from . import microfacet
 from . import magic as _magic
@@ -1498,6 +1499,17 @@ def _tex_mapping(ctx, args, p):
     Cycles' NODE_TEXTURE_MAPPING): args vector; params matrix (12 floats,
     the 3 x 4 M row by row), normalize (the Normal type). Output M v (P,3)."""
     return _texture_mapping.apply(p["matrix"], _v(args[0], ctx.n), bool(p.get("normalize", False))),
+
+
+@_op("tex_gabor", 3)
+def _tex_gabor(ctx, args, p):
+    """Gabor Texture (svm_node_tex_gabor, lightcuts_core.gabor): args
+    vector, scale, frequency, anisotropy, orientation 2D (radians),
+    orientation 3D (a vector); params dimensions 2 | 3. Outputs Value,
+    Phase, Intensity, each (P,)."""
+    n = ctx.n
+    return _gabor.tex_gabor(_v(args[0], n), _f(args[1], n), _f(args[2], n), _f(args[3], n), _f(args[4], n),
+                            _v(args[5], n), int(p["dimensions"]))
 
 
 @_op("tex_noise", 2)

@@ -46,6 +46,7 @@ normals); mesh.py reads the ones the programs ask for.
 from __future__ import annotations
 
 from dataclasses import dataclass
+import math
 
 import numpy as np
 from lightcuts_core import shader_nodes
@@ -786,6 +787,24 @@ class ProgramBuilder:
 
         reg = self._once(node, build)
         return reg if name == "Color" else reg + 1
+
+    def _n_ShaderNodeTexGabor(self, node, sock, name, feeds):
+        # Cycles svm_node_tex_gabor (lightcuts_core.gabor): the Vector
+        # (Generated when unlinked) times Scale, 2D (its x, y) or 3D; the two
+        # Orientation sockets share a name (by identifier here)
+        def build():
+            ids = [s.identifier for s in node.inputs]
+            dims = {"2D": 2, "3D": 3}[node.gabor_type]
+            args = [self.vector_or(node, "Vector", "generated")] + [
+                self._enabled_input(node, key, default) for key, default in (
+                    ("Scale", 5.0), ("Frequency", 2.0), ("Anisotropy", 1.0))]
+            o2 = self.input(node, ids.index("Orientation 2D"), 'float') if dims == 2 else None
+            o3 = self.input(node, ids.index("Orientation 3D"), 'vector') if dims == 3 else None
+            args += [[math.pi / 4] if o2 is None else o2, [0.0, 0.0, 1.0] if o3 is None else o3]
+            return self.emit("tex_gabor", args, {"dimensions": dims})
+
+        reg = self._once(node, build)
+        return reg + {"Value": 0, "Phase": 1, "Intensity": 2}[name]
 
     def _once(self, node, build) -> int:
         """The first output register of node's op, emitted by build() once

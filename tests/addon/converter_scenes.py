@@ -134,6 +134,12 @@ one variant per plane:
   swapped axes, translation, rotation and scale mixing two colours, times a
   Brick (smooth mortar) through a Vector-type mapping (its translation
   unused, Z unmapped);
+- ``gabor_texture``: the Gabor Texture evaluated per hit (lightcuts_core.gabor).
+  Plane 0 has no UV map: a 3D Gabor (Anisotropy 0.4) Value on the default
+  (Generated) coordinates mixing two colours, brightened by its Intensity;
+  plane 1 (UVs through Mapping): a 2D anisotropic Gabor's Phase through
+  sin(2 pi Phase) (continuous across the phase's wrap) mixing two colours,
+  times a 3D isotropic Gabor's Value on the UVs;
 - ``group``: one node group (Hue/Saturation and Math inside, a colour and
   a float input) used twice per material with different inputs, and a
   nested group.
@@ -149,7 +155,7 @@ import numpy as np
 import texture_scenes as ts
 
 # the kinds test_converters_cycles renders (and make_converter_refs.py makes)
-KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody", "tangent", "window", "noise_texture", "voronoi_texture", "wave_magic", "brick_texture", "procedural_bump", "texture_mapping")
+KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody", "tangent", "window", "noise_texture", "voronoi_texture", "wave_magic", "brick_texture", "procedural_bump", "texture_mapping", "gabor_texture")
 BENT = ("normal_coords", "normal_node", "vector_transform", "camera_nodes", "fresnel", "backface", "tangent", "window")   # the kinds on bent, tilted, smooth planes
 SAMPLES = 64   # Cycles samples per reference (pixel-centre sampling, suns: no noise but the AA filter's)
 
@@ -224,7 +230,7 @@ def _planes(scene, kind, colour_of):
         if kind in ("vector_transform", "tangent"):
             ob.scale = (0.9, 0.75, 0.6)        # (normals: by the inverse transpose)
         if kind in ("noise_texture", "voronoi_texture", "wave_magic", "brick_texture", "procedural_bump",
-                    "texture_mapping") and k == 0:
+                    "texture_mapping", "gabor_texture") and k == 0:
             ob.data.uv_layers.remove(ob.data.uv_layers[0])     # (no UV map: nothing to bake over)
         if kind == "uv_maps":
             # a second UV map, "Decals": the first rotated by 90 degrees and scaled 1.5
@@ -1075,6 +1081,28 @@ def _texture_mapping(nt, k):
     return _mix_node(nt, "RGBA", "MULTIPLY", 1.0, tint, bricks.outputs["Color"])
 
 
+def _gabor_texture(nt, k):
+    if k == 0:
+        waves = _texture_node(nt, "ShaderNodeTexGabor", None, {"gabor_type": "3D"}, Scale=3.0, Frequency=1.5,
+                              Anisotropy=0.4)
+        tint = _mix_node(nt, "RGBA", "MIX", waves.outputs["Value"], (0.9, 0.3, 0.1, 1.0), (0.1, 0.5, 0.9, 1.0))
+        gain = _lin(nt, waves.outputs["Intensity"], 0.8, 0.5)
+        return _mix_node(nt, "RGBA", "MULTIPLY", 1.0, tint, _rgb(nt, gain, gain, gain))
+    coords = nt.nodes.new("ShaderNodeTexCoord")
+    mapping = nt.nodes.new("ShaderNodeMapping")
+    mapping.inputs["Scale"].default_value = (2.0, 1.5, 1.0)
+    mapping.inputs["Rotation"].default_value = (0.0, 0.0, math.radians(20))
+    nt.links.new(coords.outputs["UV"], mapping.inputs["Vector"])
+    stripes = _texture_node(nt, "ShaderNodeTexGabor", mapping.outputs["Vector"], {"gabor_type": "2D"}, Scale=1.5,
+                            Frequency=1.2, Anisotropy=1.0)
+    stripes.inputs[4].default_value = 0.6          # (Orientation 2D: both Orientation sockets share a name)
+    wave = _lin(nt, _math(nt, "SINE", _math(nt, "MULTIPLY", stripes.outputs["Phase"], 2 * math.pi)), 0.5, 0.5)
+    tint = _mix_node(nt, "RGBA", "MIX", wave, (0.2, 0.7, 0.3, 1.0), (0.9, 0.8, 0.3, 1.0))
+    grain = _texture_node(nt, "ShaderNodeTexGabor", coords.outputs["UV"], {"gabor_type": "3D"}, Scale=4.0,
+                          Anisotropy=0.0)
+    return _mix_node(nt, "RGBA", "MULTIPLY", 1.0, tint, grain.outputs["Value"])
+
+
 def _procedural_bump(nt, k):
     """(the Bump's Normal into the Diffuse BSDF's Normal; the colour a grey)."""
     bsdf = next(n for n in nt.nodes if n.bl_idname == "ShaderNodeBsdfDiffuse")
@@ -1210,7 +1238,8 @@ CHAINS = {"hue_sat": _hue_sat, "math": _math_chain, "vector_math": _vector_math,
           "normal_map_spaces": _normal_map_spaces, "object_info": _object_info, "backface": _backface, "noise_blackbody": _noise_blackbody, "tangent": _tangent, "window": _window,
           "noise_texture": _noise_texture, "voronoi_texture": _voronoi_texture,
           "wave_magic": _wave_magic, "brick_texture": _brick_texture,
-          "procedural_bump": _procedural_bump, "texture_mapping": _texture_mapping}
+          "procedural_bump": _procedural_bump, "texture_mapping": _texture_mapping,
+          "gabor_texture": _gabor_texture}
 
 
 def build_scene(kind: str):

@@ -152,12 +152,12 @@ def test_emission_is_recorded(addon):
 
 
 def test_textured_roughness_warns(addon):
-    """A roughness from a texture the core does not evaluate (Gabor) is
+    """A roughness from a texture the core does not evaluate (IES) is
     named; one from a Noise Texture is evaluated per hit (no warning)."""
     from lightcuts_addon.export.materials import convert_material
     mat, node = principled("Rough")
-    gabor = mat.node_tree.nodes.new('ShaderNodeTexGabor')
-    mat.node_tree.links.new(gabor.outputs["Value"], node.inputs["Roughness"])
+    ies = mat.node_tree.nodes.new('ShaderNodeTexIES')
+    mat.node_tree.links.new(ies.outputs["Fac"], node.inputs["Roughness"])
     info, warnings = convert_material(mat)
     assert any("'Rough'" in w and "Roughness" in w for w in warnings), warnings
     mat, node = principled("NoisyRough")

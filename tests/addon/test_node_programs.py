@@ -33,7 +33,7 @@ UNSUPPORTED = ['ShaderNodeAmbientOcclusion',
                'ShaderNodeLightPath',
                'ShaderNodeWavelength', 'ShaderNodeTexSky',
                # (named by the same path; a test each since the issue 13 audit)
-               'ShaderNodeTexGabor', 'ShaderNodeTexEnvironment', 'ShaderNodeTexIES', 'ShaderNodeBevel',
+               'ShaderNodeTexEnvironment', 'ShaderNodeTexIES', 'ShaderNodeBevel',
                'ShaderNodeWireframe',
                'ShaderNodeHairInfo', 'ShaderNodePointInfo', 'ShaderNodeParticleInfo', 'ShaderNodeLightFalloff',
                'ShaderNodeVolumeInfo']
@@ -233,13 +233,13 @@ def test_node_group_converts_at_its_sockets(addon):
 
 
 def test_node_group_with_an_unsupported_node_is_named_and_baked_as_a_whole(addon):
-    """A group with a Gabor Texture inside: named once, the Group node with
+    """A group with an IES Texture inside: named once, the Group node with
     the socket it feeds, and the group's output is what addon/bake.py bakes
     (the group's nodes are in another tree than the material's)."""
     from lightcuts_addon.export.nodes import bake_sources
     tree, gin, gout = _group("Noisy", [], [("Colour", 'NodeSocketColor')])
-    gabor = tree.nodes.new('ShaderNodeTexGabor')
-    tree.links.new(gabor.outputs["Value"], gout.inputs[0])
+    ies = tree.nodes.new('ShaderNodeTexIES')
+    tree.links.new(ies.outputs["Fac"], gout.inputs[0])
     mat, nt, bsdf = _material("UsesNoisy")
     group = nt.nodes.new('ShaderNodeGroup')
     group.node_tree = tree
@@ -255,7 +255,7 @@ def test_node_group_with_an_unsupported_node_is_named_and_baked_as_a_whole(addon
     mesh.uv_layers.new(name="UVMap")
     key = bake_key(group, group.outputs[0], mesh)
     assert bake_key(group, group.outputs[0], mesh) == key
-    gabor.inputs["Scale"].default_value = 9.0
+    ies.inputs["Strength"].default_value = 9.0
     assert bake_key(group, group.outputs[0], mesh) != key
 
 

@@ -20,8 +20,11 @@ suns (angle 0) so that direct light is exact in both renderers:
 - ``bump``: the same wall with a Bump node on a smooth height image;
 - ``noise``: a floor whose colour is a Noise Texture (evaluated per hit,
   lightcuts_core.noise);
-- ``gabor``: a floor whose grey colour is a Gabor Texture (not evaluated
-  natively: baked through Cycles by the add-on);
+- ``gabor``: a floor whose grey colour is a Gabor Texture (evaluated per
+  hit since session 16, lightcuts_core.gabor; baked through Cycles before);
+- ``environment``: a floor whose colour is an Environment Texture of a
+  smooth image on centred Generated coordinates (not evaluated natively on
+  a surface: baked through Cycles by the add-on);
 - ``default``: a material-less cube on a material-less floor under a
   uniform world and a 5 degree sun (Blender's default surface).
 - ``udim``: a floor whose UVs span [0, 2]^2 under a UDIM image of tiles
@@ -42,7 +45,7 @@ from tools.bench.cycles_reference import cycles_settings as _cycles_settings
 from tools.bench.cycles_reference import diffuse_material
 
 KINDS = ("checker_srgb", "checker_linear", "mapping", "color_attr", "ramp", "normal_map", "bump",
-         "noise", "default", "udim", "gabor")
+         "noise", "default", "udim", "gabor", "environment")
 WIDTH, HEIGHT = 64, 48
 # Cycles samples per kind for the references (pixel-centre sampling: only
 # the world light of "default" is noisy)
@@ -339,14 +342,40 @@ def build_noise():
 
 
 def build_gabor():
-    """A Gabor Texture (not evaluated natively: baked through Cycles) as
-    the plane's grey Color."""
+    """A Gabor Texture (evaluated per hit) as the plane's grey Color."""
     scene = _scene()
     ob = _grid("Plane", 1, 1, 5.0, 4.0)
     mat, nt, bsdf = _node_material("Gabor")
     gabor = nt.nodes.new("ShaderNodeTexGabor")
     gabor.inputs["Scale"].default_value = 3.0
     nt.links.new(gabor.outputs["Value"], bsdf.inputs["Color"])
+    ob.data.materials.append(mat)
+    _floor_view(scene)
+    return scene
+
+
+def build_environment():
+    """An Environment Texture (not evaluated natively on a surface: baked
+    through Cycles) of a smooth float image (Non-Color), its Vector the
+    Generated coordinates minus (0.5, 0.5, 0) (directions all around), as
+    the plane's Color."""
+    scene = _scene()
+    ob = _grid("Plane", 1, 1, 5.0, 4.0)
+    mat, nt, bsdf = _node_material("Environment")
+    u, v = np.meshgrid(np.linspace(0.0, 1.0, 64), np.linspace(0.0, 1.0, 32))
+    px = np.ones((32, 64, 4), np.float32)
+    px[..., 0] = 0.5 + 0.4 * np.sin(2 * np.pi * u)
+    px[..., 1] = 0.5 + 0.3 * np.cos(np.pi * v)
+    px[..., 2] = 0.2 + 0.6 * u
+    env = nt.nodes.new("ShaderNodeTexEnvironment")
+    env.image = file_image("Surroundings", px, True, "Non-Color")
+    coords = nt.nodes.new("ShaderNodeTexCoord")
+    centre = nt.nodes.new("ShaderNodeVectorMath")
+    centre.operation = "SUBTRACT"
+    centre.inputs[1].default_value = (0.5, 0.5, 0.0)
+    nt.links.new(coords.outputs["Generated"], centre.inputs[0])
+    nt.links.new(centre.outputs["Vector"], env.inputs["Vector"])
+    nt.links.new(env.outputs["Color"], bsdf.inputs["Color"])
     ob.data.materials.append(mat)
     _floor_view(scene)
     return scene
@@ -412,6 +441,7 @@ BUILDERS = {
     "bump": build_bump,
     "noise": build_noise,
     "gabor": build_gabor,
+    "environment": build_environment,
     "default": build_default,
     "udim": build_udim,
 }

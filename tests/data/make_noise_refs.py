@@ -11,12 +11,14 @@ own. Saved as tests/data/cycles_noise_points.npz: "P" (N, 3) and one
 channel; a Voronoi Texture's outputs as "<case>:<output>", a float output
 in all three channels; a Wave's Color as "wave_<case>", a Magic's Color and
 Fac as "magic_<case>" and "magic_<case>:Fac", a Brick's likewise as
-"brick_<case>"; a texture with its own TexMapping as "texmap_<case>"),
-with the cases' settings as JSON ("cases", "voronoi_cases", "wave_cases",
-"magic_cases", "brick_cases", "texmap_cases");
+"brick_<case>"; a texture with its own TexMapping as "texmap_<case>"; a
+Gabor's outputs as "gabor_<case>:<output>"), with the cases' settings as
+JSON ("cases", "voronoi_cases", "wave_cases", "magic_cases", "brick_cases",
+"texmap_cases", "gabor_cases");
 tests/core/test_noise.py, test_voronoi.py, test_wave_magic.py and
-test_brick.py, test_texture_mapping.py evaluate lightcuts_core.noise,
-.voronoi, .wave, .magic, .brick and .texture_mapping at the same positions.
+test_brick.py, test_texture_mapping.py, test_gabor.py evaluate
+lightcuts_core.noise, .voronoi, .wave, .magic, .brick, .texture_mapping and
+.gabor at the same positions.
 """
 
 from __future__ import annotations
@@ -146,6 +148,17 @@ TEXMAP_CASES = {
 }
 
 
+# name -> Gabor Texture settings (gabor_type; inputs by identifier); Value, Phase, Intensity recorded
+GABOR_CASES = {
+    "2d_default": dict(gabor_type="2D"),
+    "2d_isotropic": dict(gabor_type="2D", Scale=3.0, Frequency=3.0, Anisotropy=0.3, **{"Orientation 2D": 1.1}),
+    "2d_low_frequency": dict(gabor_type="2D", Scale=4.0, Frequency=0.5, Anisotropy=0.0),
+    "3d_anisotropic": dict(gabor_type="3D", Scale=2.5, Frequency=1.5, **{"Orientation 3D": (0.3, 0.5, 0.8)}),
+    "3d_isotropic": dict(gabor_type="3D", Scale=3.0, Anisotropy=0.0),
+    "3d_partial": dict(gabor_type="3D", Scale=2.0, Frequency=2.5, Anisotropy=0.6),
+}
+
+
 def build():
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
@@ -232,6 +245,16 @@ def build():
                 setattr(node, key, value)
         aov(f"brick_{name}", node.outputs["Color"])
         aov(f"brick_{name}:Fac", node.outputs[1])
+    for name, case in GABOR_CASES.items():
+        node = nt.nodes.new("ShaderNodeTexGabor")
+        node.gabor_type = case["gabor_type"]
+        sockets = {s.identifier: s for s in node.inputs}
+        nt.links.new(geo.outputs["Position"], sockets["Vector"])
+        for key, value in case.items():
+            if key[0].isupper():
+                sockets[key].default_value = value
+        for out in node.outputs:
+            aov(f"gabor_{name}:{out.name}", out)
     for name, case in TEXMAP_CASES.items():
         node = nt.nodes.new(case["node"])
         sockets = {s.name: s for s in node.inputs}
@@ -279,6 +302,7 @@ def main():
     others = [f"wave_{n}" for n in WAVE_CASES] + [x for n in MAGIC_CASES for x in (f"magic_{n}", f"magic_{n}:Fac")]
     others += [x for n in BRICK_CASES for x in (f"brick_{n}", f"brick_{n}:Fac")]
     others += [f"texmap_{n}" for n in TEXMAP_CASES]
+    others += [f"gabor_{n}:{o}" for n in GABOR_CASES for o in ("Value", "Phase", "Intensity")]
     for name in ["P", *NOISE_CASES, *voronoi, *others]:
         chans = [next(v for k, v in planes.items() if k.split(".")[-2:] == [name, c]) for c in "RGB"]
         arrays[name] = np.stack(chans, axis=-1).reshape(-1, 3).astype(np.float32)
@@ -286,6 +310,7 @@ def main():
     arrays["voronoi_cases"] = np.array(json.dumps(VORONOI_CASES))
     arrays["wave_cases"] = np.array(json.dumps(WAVE_CASES))
     arrays["magic_cases"] = np.array(json.dumps(MAGIC_CASES))
+    arrays["gabor_cases"] = np.array(json.dumps(GABOR_CASES))
     arrays["texmap_cases"] = np.array(json.dumps(TEXMAP_CASES))
     arrays["brick_cases"] = np.array(json.dumps({"cases": BRICK_CASES, "colours": BRICK_COLOURS}))
     target = os.path.join(HERE, "cycles_noise_points.npz")
