@@ -11,8 +11,10 @@ credit but this script) and packed into the file:
   grout (Bump node on a Non-Color height image);
 - a glass door (Glass BSDF pane in a frame), a mirror (Principled metallic
   1, roughness 0.02), a TV screen (an emission image: the picture glows);
-- a rug whose colour is a Noise Texture (baked through Cycles by the
-  add-on), a sofa and a table (Principled, the table top textured), a
+- a rug whose colour is a Noise Texture through a Color Ramp (evaluated
+  per hit since session 16, lightcuts_core/noise.py; baked through Cycles
+  by the add-on before: a file made before then still carries that packed
+  bake, now unused), a sofa and a table (Principled, the table top textured), a
   painted colour attribute on a vase;
 - 2,304 lights: a ceiling of 48 x 48 small point lamps in 4 recessed
   panels, plus the TV's emission;
@@ -252,9 +254,9 @@ def build(out_path):
     box("TVBody", (2.3, D - 0.12, 1.0), (3.9, D - 0.04, 1.95), dark)
     mesh("TVScreen", [(2.35, D - 0.121, 1.05), (3.85, D - 0.121, 1.05), (3.85, D - 0.121, 1.9),
                       (2.35, D - 0.121, 1.9)], [(0, 1, 2, 3)], screen, uv_scale=1 / 1.5, flip=True)
-    # one quad whose UVs span [0, 1]: its Noise is baked over them (a box's
-    # six faces in metres overlapped outside [0, 1] and baked nothing: the
-    # rug rendered as the ramp's first colour)
+    # one quad whose UVs span [0, 1] (until session 16 its Noise was baked over
+    # them: a box's six faces in metres overlapped outside [0, 1] and baked
+    # nothing, the rug rendered as the ramp's first colour)
     mesh("Rug", [(1.5, 1.2, 0.01), (4.5, 1.2, 0.01), (4.5, 3.6, 0.01), (1.5, 3.6, 0.01)], [(0, 1, 2, 3)], rug,
          uv_scale=(1 / 3.0, 1 / 2.4), uv_offset=(-0.5, -0.5))
     box("SofaSeat", (1.6, 0.4, 0.0), (4.4, 1.2, 0.45), fabric)
