@@ -105,8 +105,8 @@ def preview_warnings(warnings, depsgraph) -> list:
     scene (a separate Main: the sphere, the floor, their materials, its
     lamps, view layer and render settings) holding a copy of the previewed
     material, light or world under its own name; the user set none of the
-    rest for the preview (the preview floor's material hides itself from
-    the camera with a Light Path node: warned on every material preview).
+    rest for the preview (its floor's material hides itself from the
+    camera with a Light Path node; any warning about it is not the user's).
     Kept: a warning naming a material, world or image of the user's file
     (bpy.data), or an object (or light) whose light data is one of the
     file's lights; dropped: the others and those naming no datablock

@@ -102,6 +102,7 @@ from .conversions import concentric_disk
 from .scene import LIGHT_KINDS, face_normals
 from .shading import LUMINANCE, orthonormal_basis
 from .shadow import TRANSPARENT_SHADOW_LAYERS, shadow_offset
+from .path_state import PathState
 from .surface import SurfaceHit, evaluate_surface
 
 _LUM64 = LUMINANCE.astype(np.float64)
@@ -409,7 +410,10 @@ def _albedo(scene, tri, u, v, position, direction, geo_normal) -> tuple:
     sample = evaluate_surface(scene, SurfaceHit(
         tri=tri, u=np.asarray(u, np.float32), v=np.asarray(v, np.float32),
         position=np.ascontiguousarray(position, np.float32), direction=np.ascontiguousarray(direction, np.float32),
-        normal=np.ascontiguousarray(shading, np.float32), geo_normal=np.ascontiguousarray(geo_normal, np.float32)))
+        normal=np.ascontiguousarray(shading, np.float32), geo_normal=np.ascontiguousarray(geo_normal, np.float32),
+        # (a VPL's surface is what a diffuse bounce from a camera hit meets:
+        # path_state.py; its ray length is not defined, the export warns)
+        path=PathState.diffuse_bounce(len(tri))))
     return sample.diffuse.astype(np.float64), sample.alpha.astype(np.float64)
 
 

@@ -24,6 +24,7 @@ from .lightsets import grid_limit
 from .shadow import shadow_offset
 from .specular import trace_camera_paths
 from .clamp_compensation import compensate
+from . import path_state
 from .surface import SurfaceHit, evaluate_surface
 from .stats import RenderStats
 from .timing import PHASES, PhaseTimer, PhaseTimes  # noqa: F401  (PHASES: the phases' names)
@@ -515,10 +516,12 @@ def pixel_footprint(scene: Scene, t: np.ndarray, direction: np.ndarray, geo_norm
 
 
 def surface_points(scene: Scene, tri_normal_geo: np.ndarray, origin, direction, hits,
-                   alpha_floor: np.ndarray | None = None) -> tuple:
+                   alpha_floor: np.ndarray | None = None, path=None) -> tuple:
     """ShadingPoints for the rays that hit, their materials evaluated at the
     hits (surface.evaluate_surface). alpha_floor (R,) or None: the rays'
-    glossy-lobe alpha floor (Filter Glossy, specular.py). Returns (hit index
+    glossy-lobe alpha floor (Filter Glossy, specular.py). path: the rays'
+    path_state.PathState (R rows) or None (camera rays: Light Path's
+    Ray Length then the hit's t). Returns (hit index
     (P,), points, SurfaceSample of the hits)."""
     hit = np.flatnonzero(hits.tri >= 0)
     tri = hits.tri[hit]
@@ -533,7 +536,9 @@ def surface_points(scene: Scene, tri_normal_geo: np.ndarray, origin, direction, 
         tri=tri, u=hits.u[hit], v=hits.v[hit], position=np.ascontiguousarray(position, np.float32),
         direction=np.ascontiguousarray(d, np.float32), normal=np.ascontiguousarray(shading_n, np.float32),
         geo_normal=geo_n, footprint=pixel_footprint(scene, hits.t[hit], d, geo_n),
-        alpha_floor=None if alpha_floor is None else np.asarray(alpha_floor)[hit]))
+        alpha_floor=None if alpha_floor is None else np.asarray(alpha_floor)[hit],
+        path=(path_state.PathState.camera(hit.size, np.asarray(hits.t, np.float32)[hit]) if path is None
+              else path.take(hit))))
     smooth_n = shading_n
     mapped = surface.normal is not smooth_n and bool(np.any(surface.normal != smooth_n))
     shading_n = surface.normal

@@ -49,6 +49,7 @@ from . import magic as _magic
 from . import noise as _noise
 from . import voronoi as _voronoi
 from . import wave as _wave
+from . import path_state
 from . import textures as _textures
 from . import texture_mapping as _texture_mapping
 from .shading import LUMINANCE
@@ -124,8 +125,11 @@ class Context:
     """
 
     def __init__(self, n, position, normal, geo_normal, incoming, footprint, attribute_fn,
-                 gradient_fn=None, textures=(), camera_to_world=None, window_fn=None):
+                 gradient_fn=None, textures=(), camera_to_world=None, window_fn=None, path=None):
         self.n = int(n)
+        # path_state.PathState of the rays that reached the points (Light
+        # Path); None: camera rays of unknown length
+        self.path = path_state.PathState.camera(self.n) if path is None else path
         # window_fn(position (P,3)) -> (P,3) the Texture Coordinate's Window, or None
         self.window_fn = window_fn
         # (4,4) Cycles' camera-to-world (Vector Transform's camera space); None = identity
@@ -157,7 +161,7 @@ class Context:
         """The same points moved by ``offset (P,3)`` along their surface."""
         ctx = Context(self.n, self.position + offset, self.normal, self.geo_normal, self.incoming,
                       self.footprint, self._attribute_fn, self._gradient_fn, self.textures, self.camera_to_world,
-                      self.window_fn)
+                      self.window_fn, self.path)
         ctx.offset = offset if self.offset is None else self.offset + offset
         return ctx
 
@@ -1257,6 +1261,30 @@ def _vector_transform(ctx, args, p):
         if dst == "CAMERA":
             out = to_camera(out)
     return np.nan_to_num(out, nan=0.0, posinf=0.0, neginf=0.0).astype(np.float32),
+
+
+# Light Path's outputs (Blender's order), svm_node_light_path: the flag
+# outputs 1 where the ray's path_flag has the bit (path_state.py)
+LIGHT_PATH_OUTPUTS = ("Is Camera Ray", "Is Shadow Ray", "Is Diffuse Ray", "Is Glossy Ray", "Is Singular Ray",
+                      "Is Reflection Ray", "Is Transmission Ray", "Is Volume Scatter Ray", "Ray Length",
+                      "Ray Depth", "Diffuse Depth", "Glossy Depth", "Transparent Depth", "Transmission Depth",
+                      "Portal Depth")
+_LIGHT_PATH_BITS = (path_state.CAMERA, path_state.SHADOW, path_state.DIFFUSE, path_state.GLOSSY,
+                    path_state.SINGULAR, path_state.REFLECT, path_state.TRANSMIT, path_state.VOLUME_SCATTER)
+
+
+@_op("light_path", len(LIGHT_PATH_OUTPUTS))
+def _light_path(ctx, args, p):
+    """Light Path (svm_node_light_path) of ctx.path: Is ... Ray = (flag &
+    bit) != 0; Ray Length sd->ray_length (0 where no ray is traced: the
+    export warns); Ray Depth the bounce + 1 under SHADOW or EMISSION; the
+    per-kind depths the path's counters; Portal Depth 0 (no portals)."""
+    st = ctx.path
+    flags = [((st.flags & bit) != 0).astype(np.float32) for bit in _LIGHT_PATH_BITS]
+    length = np.zeros(ctx.n, np.float32) if st.ray_length is None else np.asarray(st.ray_length, np.float32)
+    depths = [st.ray_depth()] + [np.asarray(c, np.float32) for c in
+                                 (st.diffuse, st.glossy, st.transparent, st.transmission)]
+    return tuple(flags) + (length,) + tuple(depths) + (np.zeros(ctx.n, np.float32),)
 
 
 @_op("camera_data", 3)

@@ -31,9 +31,14 @@ TRANSPARENT_SHADOW_LAYERS = 8
 
 
 def has_transparency(scene) -> bool:
-    """True when some material covers less than all of its surface."""
+    """True when some material covers less than all of its surface, or may
+    for shadow rays only: a node program reading Light Path (its mat_alpha
+    is the camera rays' coverage; Is Shadow Ray may make it transparent)."""
     alpha = getattr(scene, "mat_alpha", None)
-    return bool(alpha is not None and np.any(np.asarray(alpha) < 1))
+    if alpha is not None and np.any(np.asarray(alpha) < 1):
+        return True
+    from .surface import _programs
+    return any(p is not None and any(op.kind == "light_path" for op in p.ops) for p in _programs(scene))
 
 
 def see_through_triangles(scene) -> np.ndarray:
@@ -74,12 +79,19 @@ def see_through_tracer(scene, tracer):
 
 
 def transmittance(scene, tracer, origin, direction, tfar, offset_scale,
-                  layers: int = TRANSPARENT_SHADOW_LAYERS) -> np.ndarray:
+                  layers: int = TRANSPARENT_SHADOW_LAYERS, bounce_ray=None) -> np.ndarray:
     """(R,) float32 visibility of R shadow rays origin (R,3), unit direction
     (R,3), length tfar (R,) through partly covering surfaces: the product of
     (1 - alpha) of the surfaces crossed, 0 when an opaque surface (or more
     than `layers` surfaces) lies in the way. Materials are evaluated at the
-    hits (surface.evaluate_surface)."""
+    hits (surface.evaluate_surface) under the path state Cycles has there
+    (path_state.py, for Light Path): a shadow ray's (SHADOW, its transparent
+    depth the blockers crossed, its length from the origin); where
+    bounce_ray (R,) bool (rays to VPLs: they stand for a diffuse bounce
+    ray, instant_radiosity.py) a diffuse bounce's hit (DIFFUSE | REFLECT,
+    bounce 1, its length from the last surface: Cycles continues the path
+    through a transparent surface with a new ray)."""
+    from .path_state import PathState
     from .scene import face_normals
     from .surface import SurfaceHit, evaluate_surface, uniform_shadow
     n = origin.shape[0]
@@ -89,7 +101,8 @@ def transmittance(scene, tracer, origin, direction, tfar, offset_scale,
     d = np.ascontiguousarray(direction, np.float32)
     left = np.asarray(tfar, np.float32).copy()
     step = np.float32(offset_scale)
-    for _ in range(layers + 1):
+    travelled = np.zeros(n, np.float32)      # from the origin to the segment's start
+    for layer in range(layers + 1):
         if live.size == 0:
             break
         hits = tracer.intersect(o[live], d[live], threads=1)
@@ -110,9 +123,18 @@ def transmittance(scene, tracer, origin, direction, tfar, offset_scale,
             nn = scene.tri_normals[t_ev]
             sn = (1 - u - v)[:, None] * nn[:, 0] + u[:, None] * nn[:, 1] + v[:, None] * nn[:, 2]
             sn /= np.maximum(np.linalg.norm(sn, axis=1, keepdims=True), 1e-30)
+            seg = hits_t[ev].astype(np.float32)
+            state = PathState.shadow(ev.size, transparent=layer, ray_length=travelled[live[ev]] + seg)
+            if bounce_ray is not None:
+                b = np.flatnonzero(np.asarray(bounce_ray)[live[ev]])
+                if b.size:
+                    bounce = PathState.diffuse_bounce(b.size, ray_length=seg[b], transparent=layer)
+                    for f in ("flags", "bounce", "diffuse", "glossy", "transmission", "transparent",
+                              "ray_length"):
+                        getattr(state, f)[b] = getattr(bounce, f)
             surf = evaluate_surface(scene, SurfaceHit(
                 tri=t_ev, u=u, v=v, position=x[ev].astype(np.float32), direction=d[live[ev]],
-                normal=sn.astype(np.float32), geo_normal=face_normals(scene.tri_vertices[t_ev])))
+                normal=sn.astype(np.float32), geo_normal=face_normals(scene.tri_vertices[t_ev]), path=state))
             opaque = (surf.alpha >= 1) | (surf.transmission.max(1) > 0) | (surf.mirror.max(1) > 0)
             factor[ev] = np.where(opaque, 0, 1 - surf.alpha).astype(np.float32)
         vis[live] *= factor
@@ -121,6 +143,7 @@ def transmittance(scene, tracer, origin, direction, tfar, offset_scale,
         live, hits_t, x = live[go], hits_t[go], x[go]
         o[live] = x + d[live] * step
         left[live] -= hits_t + step
+        travelled[live] += hits_t + step
     else:
         vis[live] = 0   # (more layers than the limit)
     return vis
@@ -194,14 +217,22 @@ def shadowed_mg(kind, points, pt, light, scene, tracer, offset_scale, timer, kno
         if kind == "directional":
             tfar[~np.isfinite(tfar)] = np.float32(1e30)
     rows_all = None if all_lit else lit
+    # rays to VPLs (the last n_vpl oriented lights) stand for diffuse bounce
+    # rays: their transparent blockers see a diffuse ray's path state (transmittance)
+    bounce_ray = None
+    n_vpl = int(getattr(scene, "n_vpl", 0) or 0)
+    if kind == "oriented" and n_vpl:
+        first_vpl = int(scene.oriented_position.shape[0]) - n_vpl
+        bounce_ray = np.asarray(light if all_lit else np.take(light, lit)) >= first_vpl
     if ray_class is None:
-        _shadow_rays(mg, rows_all, origin, direction, tfar, scene, tracer, offset_scale, timer)
+        _shadow_rays(mg, rows_all, origin, direction, tfar, scene, tracer, offset_scale, timer, bounce_ray)
     else:
         for c in np.unique(ray_class):   # (a loop over the scene's blocker sets)
             sel = np.flatnonzero(ray_class == c)
             rows = sel if rows_all is None else np.take(rows_all, sel)
             _shadow_rays(mg, rows, np.take(origin, sel, axis=0), np.take(direction, sel, axis=0),
-                         np.take(tfar, sel), scene, rules.tracer_for(tracer, int(c)), offset_scale, timer)
+                         np.take(tfar, sel), scene, rules.tracer_for(tracer, int(c)), offset_scale, timer,
+                         None if bounce_ray is None else bounce_ray[sel])
     return mg, pl
 
 
@@ -227,9 +258,10 @@ def _eval_lobes(kind, points, pt, light, scene, rules, ray_offset, tracer=None):
     return mg, wi, tfar, lit
 
 
-def _shadow_rays(mg, rows, origin, direction, tfar, scene, tracer, offset_scale, timer):
+def _shadow_rays(mg, rows, origin, direction, tfar, scene, tracer, offset_scale, timer, bounce_ray=None):
     """Trace the shadow rays of the pairs ``rows`` (R,) of mg (E,3) (None:
-    every pair) and scale their M*G by their visibility, in place."""
+    every pair) and scale their M*G by their visibility, in place.
+    bounce_ray (R,) bool or None: the rays to VPLs (transmittance)."""
     with timer("shadow_rays"):
         blocked = tracer.occluded(origin, direction, tfar, threads=1)
     with timer("shading"):
@@ -248,7 +280,7 @@ def _shadow_rays(mg, rows, origin, direction, tfar, scene, tracer, offset_scale,
             if walk.size:
                 with timer("shadow_rays"):  # (through partly covering surfaces)
                     vis = transmittance(scene, tracer, origin[walk], direction[walk], tfar[walk],
-                                        offset_scale)
+                                        offset_scale, bounce_ray=None if bounce_ray is None else bounce_ray[walk])
                 # (the walked rows first, scaled by V; then every blocked row
                 # not walked zeroed: V = 0)
                 walk_rows = walk if rows is None else np.take(rows, walk)

@@ -121,13 +121,18 @@ import dataclasses
 
 import numpy as np
 
-from . import dielectric
+from . import dielectric, path_state
 from .envmap import background_radiance
 from .microfacet import concat_lobes
 from .light_shapes import sphere_radiance, sun_radiance
 from .scene import AREA_CAMERA, AREA_GLOSSY, AREA_TRANSMISSION
 from .shading import ShadingPoints, luminance
 from .surface import SurfaceSample
+
+# Cycles' path flags of a delta (mirror, smooth glass) bounce: path_state_next
+# sets GLOSSY | SINGULAR for a LABEL_SINGULAR sample (path_state.py)
+_SINGULAR_REFLECT = path_state.REFLECT | path_state.GLOSSY | path_state.SINGULAR
+_SINGULAR_TRANSMIT = path_state.TRANSMIT | path_state.GLOSSY | path_state.SINGULAR
 
 # (ray, area light) pairs tested per step
 AREA_PAIRS_PER_STEP = 1 << 20
@@ -401,6 +406,8 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
     shade = np.ones(n_rays, bool)        # within the limits: shading points
     straight = np.ones(n_rays, bool)     # camera ray or alpha continuations only
     kind = np.full(n_rays, AREA_CAMERA, np.int32)   # which rays see which area lights
+    # Cycles' path flags of each ray (path_state.py: what Light Path reads at its hit)
+    ray_flags = np.full(n_rays, path_state.CAMERA, np.uint32)
     sees = np.ones(n_rays, bool)         # gathers what is represented as lights (not a glossy ray)
     # 0: the path has not split yet; 1: it took its N glossy (or rough
     # refraction) rays; 2: and its INSIDE_SPLIT rays inside a dielectric
@@ -493,10 +500,15 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
         # Filter Glossy: the hits' lobes get the alpha floor of their path
         # (0.5 sqrt(1 - filter_glossy min_ray_pdf) where that is < 1)
         floor = blur_alpha(filter_value, min_pdf)
+        # (the rays' path state at their hits, for Light Path: ray length the hit's t)
+        state = path_state.PathState(ray_flags, bounces.astype(np.int32), np.zeros(ray_flags.size, np.int32),
+                                     glossy.astype(np.int32), transmission.astype(np.int32),
+                                     transparent.astype(np.int32), np.asarray(hits.t, np.float32))
         if floor.any():
-            hit, points, surf = surface_points(scene, tri_normal_geo, org, dirn, hits, alpha_floor=floor)
+            hit, points, surf = surface_points(scene, tri_normal_geo, org, dirn, hits, alpha_floor=floor,
+                                               path=state)
         else:
-            hit, points, surf = surface_points(scene, tri_normal_geo, org, dirn, hits)
+            hit, points, surf = surface_points(scene, tri_normal_geo, org, dirn, hits, path=state)
         if camera:
             first = (sample[hit], hits.tri[hit], points)
         if hit.size == 0:
@@ -556,7 +568,8 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
         if nxt is None:
             break
         (rows, new_beta, new_org, new_dir, counters, new_shade, new_straight, new_kind, new_sees, new_split,
-         new_path, new_pdf) = nxt
+         new_path, new_pdf, new_flags) = nxt
+        new_flags = path_state.continued_flags(ray_flags[hit][rows], new_flags)
         keep = luminance(new_beta) > MIN_THROUGHPUT
         sample = hs[rows][keep]
         beta = new_beta[keep]
@@ -566,6 +579,7 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
         shade, straight = new_shade[keep], new_straight[keep]
         sees, split, path = new_sees[keep], new_split[keep], new_path[keep]
         min_pdf = new_pdf[keep]
+        ray_flags = new_flags[keep]
         kind = np.where(new_kind[keep] == 0, kind[hit][rows][keep], new_kind[keep]).astype(np.int32)
         if receiver is not None:   # (straight rays through alpha keep theirs)
             left = np.asarray(scene.tri_object, np.int64)[hits.tri[hit][rows][keep]]
@@ -643,7 +657,7 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
     out = []   # (rows, beta, origin, direction, (g, tr, tp, b), shade, straight, kind, sees, split, path, pdf)
 
     def add(rows, w, dd, counters, within, is_straight, ray_kind, tag, ray_sees=True, ray_split=None,
-            ray_pdf=None):
+            ray_pdf=None, flag=0):
         # The ray starts on its own line, just off the surface: at offset /
         # |cos| along its direction (at least offset off the plane up to
         # ~87 degrees from the normal), so its hits are those of the exact
@@ -654,7 +668,7 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
             child = _mix(path[rows], tag)
             out.append((rows, w, o, dd, counters, within, is_straight, ray_kind,
                         np.broadcast_to(ray_sees, rows.shape), split[rows] if ray_split is None else ray_split,
-                        child, min_pdf[rows] if ray_pdf is None else np.minimum(min_pdf[rows], ray_pdf)))
+                        child, min_pdf[rows] if ray_pdf is None else np.minimum(min_pdf[rows], ray_pdf), flag))
 
     # Mirror reflection.
     mw = coverage * surf.mirror
@@ -663,7 +677,7 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
         r = _reflect(d[rows], n[rows])
         add(rows, mw[rows], r, (g[rows] + 1, tr[rows], tp[rows], b[rows] + 1),
             (g[rows] + 1 <= limits.glossy) & (b[rows] + 1 <= limits.max_bounces), False, AREA_GLOSSY,
-            _PATH_MIRROR)
+            _PATH_MIRROR, flag=_SINGULAR_REFLECT)
 
     # Dielectric: Fresnel reflection and refraction.
     tw = coverage * surf.transmission
@@ -690,7 +704,7 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
         add(rows, r_weight, _reflect(dd, nn),
             (g[rows] + 1, tr[rows], tp[rows], b[rows] + 1),
             (g[rows] + 1 <= limits.glossy) & (b[rows] + 1 <= limits.max_bounces), False, AREA_GLOSSY,
-            _PATH_REFLECT)
+            _PATH_REFLECT, flag=_SINGULAR_REFLECT)
         # Refraction (Snell): t = d / eta + (cos_i / eta - cos_t) n.
         sin2_t = (1 - cos_i ** 2) / eta ** 2
         ok = sin2_t < 1
@@ -703,7 +717,7 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
             add(rk, tw[rk] * (1 - qf[k])[:, None], t,
                 (g[rk], tr[rk] + 1, tp[rk], b[rk] + 1),
                 (tr[rk] + 1 <= limits.transmission) & (b[rk] + 1 <= limits.max_bounces), False,
-                AREA_TRANSMISSION, _PATH_REFRACT)
+                AREA_TRANSMISSION, _PATH_REFRACT, flag=_SINGULAR_TRANSMIT)
 
     # Rough dielectric: refraction rays through VNDF-sampled microfacets
     # (dielectric.py; the reflection is the point's GGX lobe, below).
@@ -720,7 +734,8 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
             add(r, w, dd, (g[r], tr[r] + 1, tp[r], b[r] + 1),
                 (tr[r] + 1 <= limits.transmission) & (b[r] + 1 <= limits.max_bounces), False, AREA_TRANSMISSION,
                 _PATH_ROUGH + j.astype(np.uint64), ray_split=np.maximum(split[r], 1), ray_pdf=pdf,
-                ray_sees=True if lit_transmission is None else ~lit_transmission[r])
+                ray_sees=True if lit_transmission is None else ~lit_transmission[r],
+                flag=path_state.TRANSMIT | path_state.GLOSSY)
 
     # Glossy rays from GGX lobes rougher than a mirror (the module docstring).
     lobe = points.ggx_lobe
@@ -732,7 +747,8 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
                                                    int(limits.glossy_samples), _other_closures(points, surf),
                                                    boost=boost)
             add(r, w, dd, (g[r] + 1, tr[r], tp[r], b[r] + 1), within[r], False, AREA_GLOSSY,
-                _PATH_GLOSSY + j.astype(np.uint64), ray_sees=False, ray_split=level, ray_pdf=pdf)
+                _PATH_GLOSSY + j.astype(np.uint64), ray_sees=False, ray_split=level, ray_pdf=pdf,
+                flag=path_state.REFLECT | path_state.GLOSSY)
 
     # Straight on through the uncovered part (1 - alpha).
     pw = beta * (1.0 - surf.alpha.astype(np.float64))[:, None]
@@ -756,9 +772,11 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
     ray_split = np.concatenate([o[9] for o in out])
     ray_path = np.concatenate([o[10] for o in out])
     ray_pdf = np.concatenate([o[11] for o in out])
+    ray_flags = np.concatenate([np.full(o[0].shape, o[12], np.uint32) for o in out])   # 0: the parent's
     # A ray beyond its limits gathers emission and background only, and ends
     # at its next surface (through transparent ones, up to their limit).
-    return rows, w, org, dirs, counters, within, is_straight, ray_kind, ray_sees, ray_split, ray_path, ray_pdf
+    return (rows, w, org, dirs, counters, within, is_straight, ray_kind, ray_sees, ray_split, ray_path, ray_pdf,
+            ray_flags)
 
 
 def _inside_reflection(points: ShadingPoints, surf: SurfaceSample, entering) -> np.ndarray | None:

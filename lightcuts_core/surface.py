@@ -118,6 +118,9 @@ class SurfaceHit:
     # (P,) float64 or None: the alpha floor of the glossy lobes at the hits
     # (Filter Glossy: microfacet.blur_alpha of the ray's path; 0 or None: none)
     alpha_floor: np.ndarray | None = None
+    # path_state.PathState (P rows) of the rays that reached the hits (Light
+    # Path); None: camera rays of unknown length
+    path: object | None = None
 
     def __len__(self) -> int:
         return int(self.tri.shape[0])
@@ -579,4 +582,5 @@ def _context(scene, hit: SurfaceHit, rows: np.ndarray) -> "shader_nodes.Context"
         rows.size, np.asarray(hit.position, np.float32)[rows], np.asarray(hit.normal, np.float32)[rows],
         np.asarray(hit.geo_normal, np.float32)[rows], -np.asarray(hit.direction, np.float32)[rows],
         footprint, attribute, gradient, scene.textures, cycles_camera_to_world(scene),
-        lambda position: camera.world_to_window(scene, position))
+        lambda position: camera.world_to_window(scene, position),
+        path=None if hit.path is None else hit.path.take(rows))

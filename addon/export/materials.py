@@ -76,6 +76,7 @@ import dataclasses
 import numpy as np
 
 from lightcuts_core import shader_nodes, surface
+from lightcuts_core.path_state import PathState
 
 from .nodes import TextureTable, build_program
 
@@ -99,6 +100,11 @@ class MaterialInfo:
     transmission_reflection_constant: np.ndarray = dataclasses.field(
         default_factory=lambda: np.zeros(3, np.float32))
     program: object = None  # shader_nodes.Program when the material varies per point
+    # (3,) the emission times coverage a mesh light casts when it differs from
+    # what camera rays see (a Light Path node: Cycles evaluates a mesh
+    # light's emission with PATH_RAY_EMISSION, lightcuts_core/path_state.py);
+    # None: emission x alpha
+    light_emission: np.ndarray | None = None
 
 
 def roughness_to_exponent(roughness: float) -> float:
@@ -178,7 +184,7 @@ def _info_from_terms(info: MaterialInfo, terms, row=None) -> None:
 _GRID = 8
 
 
-def _representative_terms(program, textures):
+def _representative_terms(program, textures, path=None):
     g = (np.arange(_GRID) + 0.5) / _GRID
     uu, vv = np.meshgrid(g, g)
     n = _GRID * _GRID
@@ -196,7 +202,7 @@ def _representative_terms(program, textures):
         return None
 
     z = np.tile(np.array([[0.0, 0.0, 1.0]], np.float32), (n, 1))
-    ctx = shader_nodes.Context(n, uv, z, z, z, None, attribute, None, textures)
+    ctx = shader_nodes.Context(n, uv, z, z, z, None, attribute, None, textures, path=path)
     return shader_nodes.evaluate(program, ctx)
 
 
@@ -236,6 +242,11 @@ def convert_material(material, textures: TextureTable | None = None) -> tuple[Ma
         terms = _representative_terms(program, textures.textures)
         _info_from_terms(info, terms)
         info.program = program
+        if any(op.kind == "light_path" for op in program.ops):
+            # the light it casts: its emission as next-event estimation sees it
+            lit = _representative_terms(program, textures.textures, PathState.emission(_GRID * _GRID))
+            info.light_emission = (np.asarray(lit.emission, np.float64)
+                                   * np.asarray(lit.alpha, np.float64)[:, None]).mean(0).astype(np.float32)
     else:
         terms = shader_nodes.evaluate_constant(program)
         _info_from_terms(info, terms, 0)
@@ -282,7 +293,23 @@ class MaterialTable:
     def emission(self) -> np.ndarray:
         """(M,3) emitted radiance per material (times its coverage alpha: what
         lights the scene)."""
-        return np.array([m.emission * m.alpha for m in self.infos], np.float32).reshape(-1, 3)
+        return np.array([m.emission * m.alpha if m.light_emission is None else m.light_emission
+                         for m in self.infos], np.float32).reshape(-1, 3)
+
+    def light_path_warnings(self, use_indirect: bool) -> list[str]:
+        """With Indirect Light on, the warning naming the materials that read
+        Light Path: the particles placing VPLs (lightcuts_core/
+        instant_radiosity.py) meet every surface as a diffuse bounce's hit
+        (lightcuts_core/path_state.py), where Cycles' path from a bounce to
+        a light is a shadow ray (Is Shadow Ray 1) up to the first diffuse
+        surface."""
+        names = [m.name for m in self.infos
+                 if m.program is not None and any(op.kind == "light_path" for op in m.program.ops)]
+        if not use_indirect or not names:
+            return []
+        return [f"Material(s) {', '.join(repr(n) for n in names)}: Light Path in the indirect light (Indirect "
+                "Light on): the light a VPL receives crosses these surfaces as a diffuse bounce ray (Is Diffuse "
+                "Ray 1), where Cycles' light reaching a bounce is a shadow ray (Is Shadow Ray 1)"]
 
     def attributes(self) -> set:
         """The per-corner attributes the materials' programs read."""

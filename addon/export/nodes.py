@@ -1024,6 +1024,27 @@ class ProgramBuilder:
         self.attributes.add(shader_nodes.OBJECT_MATRIX if which == "location" else shader_nodes.OBJECT_INFO)
         return self.emit("object_info", [], {"output": which}, varying=True)
 
+    def _n_ShaderNodeLightPath(self, node, sock, name, feeds):
+        # Cycles svm_node_light_path of the ray's path state (lightcuts_core/
+        # path_state.py: camera and specular hits, shadow rays, mesh lights'
+        # emission, VPLs); what is not Cycles' somewhere is named here
+        if name not in shader_nodes.LIGHT_PATH_OUTPUTS:
+            return self._unsupported(node, feeds, f"output '{name}'")
+        where = f"Light Path '{node.name}' output '{name}'"
+        if name == "Ray Length":
+            self.problems.append(
+                f"{where} is Cycles' at camera and specular hits and in shadow rays; 0 where the engine traces "
+                "no ray: in the light an emissive surface casts (Cycles: the distance to the light sample) and "
+                "at the surfaces that place VPLs (Cycles: the diffuse bounce ray's length)")
+        elif name in ("Ray Depth", "Diffuse Depth", "Glossy Depth", "Transmission Depth", "Transparent Depth"):
+            self.problems.append(
+                f"{where} is Cycles' at camera and specular hits; in shadow rays, in the light an emissive "
+                "surface casts and at the surfaces that place VPLs it is the value of the light reaching a "
+                "camera hit directly (Cycles': the depths of the shading point's path, one bounce further for "
+                "VPLs of later bounces)")
+        reg = self.emit("light_path", [], varying=True)
+        return reg + shader_nodes.LIGHT_PATH_OUTPUTS.index(name)
+
     def _n_ShaderNodeCameraData(self, node, sock, name, feeds):
         # Cycles svm_node_camera: the hit in its camera space
         reg = self.emit("camera_data", [], varying=True)

@@ -220,6 +220,7 @@ def _export_scene(depsgraph, settings, width, height, warnings, camera_object=No
     from .light_paths import caustics_warnings, transparent_bounce_warnings
     warnings += caustics_warnings(scene, lc_scene, bool(getattr(settings, "use_indirect", False)))
     warnings += transparent_bounce_warnings(scene, bool(getattr(settings, "use_indirect", False)))
+    warnings += materials.light_path_warnings(bool(getattr(settings, "use_indirect", False)))
     t5 = time.perf_counter()
     stats.update(
         lights=lc_scene.n_lights, omni=lc_scene.n_omni, oriented=lc_scene.n_oriented,

@@ -30,7 +30,6 @@ def _convert(mat):
 # Nodes not evaluated natively and not baked here (their colour output on
 # the Diffuse BSDF's Color): each must be named, with material and socket.
 UNSUPPORTED = ['ShaderNodeAmbientOcclusion',
-               'ShaderNodeLightPath',
                'ShaderNodeWavelength', 'ShaderNodeTexSky',
                # (named by the same path; a test each since the issue 13 audit)
                'ShaderNodeTexEnvironment', 'ShaderNodeTexIES', 'ShaderNodeBevel',
@@ -402,3 +401,41 @@ def test_a_texture_nodes_own_texture_mapping_is_applied(addon, kind):
     tex.texture_mapping.use_min = True
     warnings = _convert(mat)[1]
     assert any(tex.name in w and "use_min" in w and f"'{mat.name}'" in w for w in warnings), warnings
+
+
+def test_light_path_is_evaluated_and_its_inexact_outputs_are_named(addon):
+    """Light Path (lightcuts_core/path_state.py): the ray-kind outputs are
+    evaluated with no warning; Ray Length and the depth outputs, not Cycles'
+    in every place the engine evaluates a material, are named with material,
+    node and output; a camera-only emitter (Mix by Is Camera Ray of
+    Transparent and Emission) casts no light (its emission under
+    PATH_RAY_EMISSION is the Transparent's) while camera rays see it."""
+    from lightcuts_addon.export.materials import MaterialTable
+    mat = bpy.data.materials.new("CameraOnlyEmitter")
+    nt = mat.node_tree
+    for node in list(nt.nodes):
+        if node.bl_idname != 'ShaderNodeOutputMaterial':
+            nt.nodes.remove(node)
+    out = next(n for n in nt.nodes if n.bl_idname == 'ShaderNodeOutputMaterial')
+    mix, path = nt.nodes.new('ShaderNodeMixShader'), nt.nodes.new('ShaderNodeLightPath')
+    emission = nt.nodes.new('ShaderNodeEmission')
+    emission.inputs["Strength"].default_value = 5.0
+    nt.links.new(path.outputs["Is Camera Ray"], mix.inputs["Fac"])
+    nt.links.new(nt.nodes.new('ShaderNodeBsdfTransparent').outputs[0], mix.inputs[1])
+    nt.links.new(emission.outputs[0], mix.inputs[2])
+    nt.links.new(mix.outputs[0], out.inputs["Surface"])
+    table = MaterialTable()
+    index = table.index(mat)
+    info = table.infos[index]
+    assert not [w for w in table.warnings if "Light Path" in w], table.warnings
+    assert np.allclose(info.emission, 5.0) and info.alpha == 1.0        # what camera rays see
+    assert np.allclose(table.emission()[index], 0.0)                    # the light it casts
+    assert table.light_path_warnings(True) and not table.light_path_warnings(False)
+    for output in ("Ray Length", "Ray Depth", "Diffuse Depth", "Glossy Depth", "Transparent Depth",
+                   "Transmission Depth"):
+        mat2, nt2, bsdf = _material(f"Reads{output.replace(' ', '')}")
+        node = nt2.nodes.new('ShaderNodeLightPath')
+        nt2.links.new(node.outputs[output], bsdf.inputs["Color"])
+        _, warnings = _convert(mat2)
+        assert any(f"'{mat2.name}'" in w and f"Light Path '{node.name}'" in w and f"'{output}'" in w
+                   for w in warnings), warnings

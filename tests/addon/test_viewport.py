@@ -426,8 +426,7 @@ def test_preview_renders_through_the_engine(addon, empty_scene, what):
     assert record["stats"].lights <= 2 * engine.PREVIEW_LIGHT_BUDGET + 2 * engine.PREVIEW_EMISSION_BUDGET
     pixels = np.array(item.preview.image_pixels_float[:])
     assert pixels.size == size[0] * size[1] * 4 and pixels.max() > 0
-    # no warning about Blender's preview scene (its floor's material has a
-    # Light Path node the engine does not support: engine.preview_warnings)
+    # no warning about Blender's preview scene (engine.preview_warnings)
     assert not [m for level, m in record["reports"] if level == 'WARNING'], record["reports"]
 
 
@@ -438,13 +437,13 @@ def test_preview_warns_about_the_previewed_material_only(addon, empty_scene):
     mat = diffuse_material("Mine", (0.2, 0.5, 0.9))
     nodes = mat.node_tree.nodes
     math_node = nodes.new('ShaderNodeMath')
-    mat.node_tree.links.new(nodes.new('ShaderNodeLightPath').outputs["Is Camera Ray"], math_node.inputs[0])
+    mat.node_tree.links.new(nodes.new('ShaderNodeAmbientOcclusion').outputs["AO"], math_node.inputs[0])
     mat.node_tree.links.new(math_node.outputs[0], nodes["Diffuse BSDF"].inputs["Color"])
     engine.LAST_RENDER.clear()
     mat.asset_generate_preview()
     warned = [m for level, m in engine.LAST_RENDER["reports"] if level == 'WARNING']
     assert warned and all(m.startswith("Material 'Mine'") for m in warned), warned
-    assert any("Light Path" in m for m in warned), warned
+    assert any("ShaderNodeAmbientOcclusion" in m for m in warned), warned
 
 
 def test_camera_view_of_a_panoramic_camera_renders_and_says_so(addon, empty_scene):
