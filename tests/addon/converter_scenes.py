@@ -87,6 +87,10 @@ one variant per plane:
   Normal, True Normal and Incoming as colours, the Normal tilted into the
   Diffuse BSDF's Normal (plane 0); Texture Coordinate's Normal (object
   space, from sd->N), a tangent-space Normal Map into the Normal (plane 1);
+- ``bump_backface``: both bent planes turned over (seen from behind), a
+  Bump node into the Diffuse BSDF's Normal: Height sin(9 u + 2 v),
+  Strength 0.8, Distance 0.1 (plane 0); Height 3 u v inverted, Strength
+  1, Distance 0.05 (plane 1); the colour _uv_colour's;
 - ``noise_blackbody``: White Noise (Cycles' hashes of the float bits) of
   UV cells (floor(6 u), floor(4 v): the same floats in both renderers), 2D
   Color and 3D Value (plane 0), 1D and 4D with W, and an unlinked 3D
@@ -155,8 +159,9 @@ import numpy as np
 import texture_scenes as ts
 
 # the kinds test_converters_cycles renders (and make_converter_refs.py makes)
-KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody", "tangent", "window", "noise_texture", "voronoi_texture", "wave_magic", "brick_texture", "procedural_bump", "texture_mapping", "gabor_texture")
-BENT = ("normal_coords", "normal_node", "vector_transform", "camera_nodes", "fresnel", "backface", "tangent", "window")   # the kinds on bent, tilted, smooth planes
+KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody", "tangent", "window", "noise_texture", "voronoi_texture", "wave_magic", "brick_texture", "procedural_bump", "texture_mapping", "gabor_texture", "bump_backface")
+BENT = ("normal_coords", "normal_node", "vector_transform", "camera_nodes", "fresnel", "backface", "tangent", "window",
+        "bump_backface")   # the kinds on bent, tilted, smooth planes
 SAMPLES = 64   # Cycles samples per reference (pixel-centre sampling, suns: no noise but the AA filter's)
 
 
@@ -218,7 +223,7 @@ def _planes(scene, kind, colour_of):
         ob.data.materials.append(mat)
         if kind in BENT:
             _bend(ob, k)
-        if (kind == "fresnel" and k == 1) or kind == "backface":
+        if (kind == "fresnel" and k == 1) or kind in ("backface", "bump_backface"):
             ob.rotation_euler.x += math.pi     # (seen from behind: Cycles' backfacing branches)
         if kind == "object_info":
             ob.color = ((0.9, 0.4, 0.2, 0.6), (0.3, 0.8, 0.5, 0.9))[k]
@@ -905,6 +910,26 @@ def _backface(nt, k):
     return _rgb(nt, *(_lin(nt, c, 0.4, 0.5) for c in xyz(coords.outputs["Normal"])))
 
 
+def _bump_backface(nt, k):
+    """A Bump node into the Diffuse Normal (see the module's list); the
+    colour (0.05 + 0.9 u, 0.3 + 0.5 v, 0.5)."""
+    u, v = _uv(nt)
+    bsdf = next(n for n in nt.nodes if n.bl_idname == "ShaderNodeBsdfDiffuse")
+    bump = nt.nodes.new("ShaderNodeBump")
+    if k == 0:
+        height = _math(nt, "SINE", _math(nt, "ADD", _math(nt, "MULTIPLY", u, 9.0), _math(nt, "MULTIPLY", v, 2.0)))
+        bump.inputs["Strength"].default_value = 0.8
+        bump.inputs["Distance"].default_value = 0.1
+    else:
+        height = _math(nt, "MULTIPLY", _math(nt, "MULTIPLY", u, v), 3.0)
+        bump.invert = True
+        bump.inputs["Strength"].default_value = 1.0
+        bump.inputs["Distance"].default_value = 0.05
+    nt.links.new(height, bump.inputs["Height"])
+    nt.links.new(bump.outputs["Normal"], bsdf.inputs["Normal"])
+    return _uv_colour(nt)
+
+
 def _noise_blackbody(nt, k):
     """White Noise of UV cells times a Blackbody colour (see the module's list)."""
     u, v = _uv(nt)
@@ -1235,7 +1260,7 @@ CHAINS = {"hue_sat": _hue_sat, "math": _math_chain, "vector_math": _vector_math,
           "map_range_smooth": _map_range_smooth, "map_range_vector": _map_range_vector,
           "clamp_range": _clamp_range, "vector_rotate": _vector_rotate, "normal_node": _normal_node,
           "vector_transform": _vector_transform, "camera_nodes": _camera_nodes, "fresnel": _fresnel,
-          "normal_map_spaces": _normal_map_spaces, "object_info": _object_info, "backface": _backface, "noise_blackbody": _noise_blackbody, "tangent": _tangent, "window": _window,
+          "normal_map_spaces": _normal_map_spaces, "object_info": _object_info, "backface": _backface, "bump_backface": _bump_backface, "noise_blackbody": _noise_blackbody, "tangent": _tangent, "window": _window,
           "noise_texture": _noise_texture, "voronoi_texture": _voronoi_texture,
           "wave_magic": _wave_magic, "brick_texture": _brick_texture,
           "procedural_bump": _procedural_bump, "texture_mapping": _texture_mapping,
