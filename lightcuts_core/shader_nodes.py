@@ -50,6 +50,7 @@ from . import noise as _noise
 from . import voronoi as _voronoi
 from . import wave as _wave
 from . import path_state
+from .wavelength import wavelength_rgb as _wavelength_rgb
 from . import textures as _textures
 from . import texture_mapping as _texture_mapping
 from .shading import LUMINANCE
@@ -1261,6 +1262,13 @@ def _vector_transform(ctx, args, p):
         if dst == "CAMERA":
             out = to_camera(out)
     return np.nan_to_num(out, nan=0.0, posinf=0.0, neginf=0.0).astype(np.float32),
+
+
+@_op("wavelength", 1)
+def _wavelength(ctx, args, p):
+    """Wavelength (svm_node_wavelength): the CIE 1931 colour of args[0] nm
+    (lightcuts_core/wavelength.py)."""
+    return _wavelength_rgb(_f(args[0], ctx.n)),
 
 
 # Light Path's outputs (Blender's order), svm_node_light_path: the flag

@@ -1024,6 +1024,10 @@ class ProgramBuilder:
         self.attributes.add(shader_nodes.OBJECT_MATRIX if which == "location" else shader_nodes.OBJECT_INFO)
         return self.emit("object_info", [], {"output": which}, varying=True)
 
+    def _n_ShaderNodeWavelength(self, node, sock, name, feeds):
+        # Cycles svm_node_wavelength (lightcuts_core/wavelength.py)
+        return self.emit("wavelength", [self.input(node, "Wavelength", 'float')])
+
     def _n_ShaderNodeLightPath(self, node, sock, name, feeds):
         # Cycles svm_node_light_path of the ray's path state (lightcuts_core/
         # path_state.py: camera and specular hits, shadow rays, mesh lights'

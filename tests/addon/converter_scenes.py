@@ -91,6 +91,9 @@ one variant per plane:
   Bump node into the Diffuse BSDF's Normal: Height sin(9 u + 2 v),
   Strength 0.8, Distance 0.1 (plane 0); Height 3 u v inverted, Strength
   1, Distance 0.05 (plane 1); the colour _uv_colour's;
+- ``wavelength``: Wavelength of 380 + 400 u nm (plane 0) and of 360 + 440 v
+  nm (plane 1: beyond the table's 380-780 nm, black; 375-380 nm Cycles'
+  extrapolation) as the Diffuse colour;
 - ``noise_blackbody``: White Noise (Cycles' hashes of the float bits) of
   UV cells (floor(6 u), floor(4 v): the same floats in both renderers), 2D
   Color and 3D Value (plane 0), 1D and 4D with W, and an unlinked 3D
@@ -159,7 +162,7 @@ import numpy as np
 import texture_scenes as ts
 
 # the kinds test_converters_cycles renders (and make_converter_refs.py makes)
-KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody", "tangent", "window", "noise_texture", "voronoi_texture", "wave_magic", "brick_texture", "procedural_bump", "texture_mapping", "gabor_texture", "bump_backface")
+KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody", "tangent", "window", "noise_texture", "voronoi_texture", "wave_magic", "brick_texture", "procedural_bump", "texture_mapping", "gabor_texture", "bump_backface", "wavelength")
 BENT = ("normal_coords", "normal_node", "vector_transform", "camera_nodes", "fresnel", "backface", "tangent", "window",
         "bump_backface")   # the kinds on bent, tilted, smooth planes
 SAMPLES = 64   # Cycles samples per reference (pixel-centre sampling, suns: no noise but the AA filter's)
@@ -930,6 +933,14 @@ def _bump_backface(nt, k):
     return _uv_colour(nt)
 
 
+def _wavelength(nt, k):
+    """Wavelength of a UV coordinate's nm (see the module's list)."""
+    u, v = _uv(nt)
+    node = nt.nodes.new("ShaderNodeWavelength")
+    nt.links.new(_lin(nt, u, 400.0, 380.0) if k == 0 else _lin(nt, v, 440.0, 360.0), node.inputs["Wavelength"])
+    return node.outputs["Color"]
+
+
 def _noise_blackbody(nt, k):
     """White Noise of UV cells times a Blackbody colour (see the module's list)."""
     u, v = _uv(nt)
@@ -1260,7 +1271,7 @@ CHAINS = {"hue_sat": _hue_sat, "math": _math_chain, "vector_math": _vector_math,
           "map_range_smooth": _map_range_smooth, "map_range_vector": _map_range_vector,
           "clamp_range": _clamp_range, "vector_rotate": _vector_rotate, "normal_node": _normal_node,
           "vector_transform": _vector_transform, "camera_nodes": _camera_nodes, "fresnel": _fresnel,
-          "normal_map_spaces": _normal_map_spaces, "object_info": _object_info, "backface": _backface, "bump_backface": _bump_backface, "noise_blackbody": _noise_blackbody, "tangent": _tangent, "window": _window,
+          "normal_map_spaces": _normal_map_spaces, "object_info": _object_info, "backface": _backface, "bump_backface": _bump_backface, "wavelength": _wavelength, "noise_blackbody": _noise_blackbody, "tangent": _tangent, "window": _window,
           "noise_texture": _noise_texture, "voronoi_texture": _voronoi_texture,
           "wave_magic": _wave_magic, "brick_texture": _brick_texture,
           "procedural_bump": _procedural_bump, "texture_mapping": _texture_mapping,

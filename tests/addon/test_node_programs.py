@@ -30,7 +30,7 @@ def _convert(mat):
 # Nodes not evaluated natively and not baked here (their colour output on
 # the Diffuse BSDF's Color): each must be named, with material and socket.
 UNSUPPORTED = ['ShaderNodeAmbientOcclusion',
-               'ShaderNodeWavelength', 'ShaderNodeTexSky',
+               'ShaderNodeTexSky',
                # (named by the same path; a test each since the issue 13 audit)
                'ShaderNodeTexEnvironment', 'ShaderNodeTexIES', 'ShaderNodeBevel',
                'ShaderNodeWireframe',
