@@ -37,8 +37,12 @@ def has_transparency(scene) -> bool:
     alpha = getattr(scene, "mat_alpha", None)
     if alpha is not None and np.any(np.asarray(alpha) < 1):
         return True
-    from .surface import _programs
-    return any(p is not None and any(op.kind == "light_path" for op in p.ops) for p in _programs(scene))
+    cached = getattr(scene, "_reads_light_path", None)     # (kept on the Scene, as its parsed programs)
+    if cached is None:
+        from .surface import _programs
+        cached = scene._reads_light_path = any(p is not None and any(op.kind == "light_path" for op in p.ops)
+                                               for p in _programs(scene))
+    return cached
 
 
 def see_through_triangles(scene) -> np.ndarray:
