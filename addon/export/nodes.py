@@ -49,7 +49,7 @@ from dataclasses import dataclass
 import math
 
 import numpy as np
-from lightcuts_core import shader_nodes
+from lightcuts_core import shader_nodes, surface
 from lightcuts_core.textures import ImageTexture
 from lightcuts_core.texture_mapping import TextureMapping
 
@@ -1040,6 +1040,11 @@ class ProgramBuilder:
                 f"{where} is Cycles' at camera and specular hits and in shadow rays; 0 where the engine traces "
                 "no ray: in the light an emissive surface casts (Cycles: the distance to the light sample) and "
                 "at the surfaces that place VPLs (Cycles: the diffuse bounce ray's length)")
+        elif name == "Is Singular Ray":
+            self.problems.append(
+                f"{where} is 1 after the engine's near-mirror bounces too (GGX lobes of roughness <= "
+                f"{surface.MIRROR_ROUGHNESS:g} are rendered as mirrors), where Cycles' is 1 only after a "
+                "delta lobe (alpha_x alpha_y <= 2e-10)")
         elif name in ("Ray Depth", "Diffuse Depth", "Glossy Depth", "Transmission Depth", "Transparent Depth"):
             self.problems.append(
                 f"{where} is Cycles' at camera and specular hits; in shadow rays, in the light an emissive "

@@ -405,7 +405,8 @@ def test_a_texture_nodes_own_texture_mapping_is_applied(addon, kind):
 
 def test_light_path_is_evaluated_and_its_inexact_outputs_are_named(addon):
     """Light Path (lightcuts_core/path_state.py): the ray-kind outputs are
-    evaluated with no warning; Ray Length and the depth outputs, not Cycles'
+    evaluated with no warning; Ray Length, the depth outputs and Is Singular
+    Ray, not Cycles'
     in every place the engine evaluates a material, are named with material,
     node and output; a camera-only emitter (Mix by Is Camera Ray of
     Transparent and Emission) casts no light (its emission under
@@ -432,7 +433,7 @@ def test_light_path_is_evaluated_and_its_inexact_outputs_are_named(addon):
     assert np.allclose(table.emission()[index], 0.0)                    # the light it casts
     assert table.light_path_warnings(True) and not table.light_path_warnings(False)
     for output in ("Ray Length", "Ray Depth", "Diffuse Depth", "Glossy Depth", "Transparent Depth",
-                   "Transmission Depth"):
+                   "Transmission Depth", "Is Singular Ray"):
         mat2, nt2, bsdf = _material(f"Reads{output.replace(' ', '')}")
         node = nt2.nodes.new('ShaderNodeLightPath')
         nt2.links.new(node.outputs[output], bsdf.inputs["Color"])
