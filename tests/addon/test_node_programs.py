@@ -406,9 +406,8 @@ def test_a_texture_nodes_own_texture_mapping_is_applied(addon, kind):
 def test_light_path_is_evaluated_and_its_inexact_outputs_are_named(addon):
     """Light Path (lightcuts_core/path_state.py): the ray-kind outputs are
     evaluated with no warning; Ray Length, the depth outputs and Is Singular
-    Ray, not Cycles'
-    in every place the engine evaluates a material, are named with material,
-    node and output; a camera-only emitter (Mix by Is Camera Ray of
+    Ray, not Cycles' in every place the engine evaluates a material, are
+    named with material, node and output; a camera-only emitter (Mix by Is Camera Ray of
     Transparent and Emission) casts no light (its emission under
     PATH_RAY_EMISSION is the Transparent's) while camera rays see it."""
     from lightcuts_addon.export.materials import MaterialTable
