@@ -1051,7 +1051,7 @@ class ProgramBuilder:
                 "surface casts and at the surfaces that place VPLs it is the value of the light reaching a "
                 "camera hit directly (Cycles': the depths of the shading point's path, one bounce further for "
                 "VPLs of later bounces)")
-        reg = self.emit("light_path", [], varying=True)
+        reg = self._once(node, lambda: self.emit("light_path", [], varying=True))
         return reg + shader_nodes.LIGHT_PATH_OUTPUTS.index(name)
 
     def _n_ShaderNodeCameraData(self, node, sock, name, feeds):
