@@ -797,6 +797,16 @@ def _pilot(scene, forest, tracer, points, geometry, cells, per_cell, shade, canc
         budget = np.minimum(per_cell[order[:n]] * bound, PILOT_BUDGET * len(points.position) * bound / n)
     grid = VisibilityGrid.build(scene, forest, tracer, cancel=cancel, cells=cells[order[:n]], cell_budget=budget)
     cost = grid.stats["rays"] / max(pick.size, 1)       # shadow rays per built cell
+    if not grid.marks.any():
+        # (no mark in the pilot's cells -- none built, every one past its
+        # budget, or nothing invisible from them: with this grid the cuts
+        # are plain Lightcuts' cuts and the saving is 0 with no shading;
+        # the tiles shade these points, in parallel, as a warm render does.
+        # The night city's crops: 6 cells past their budget, 256 points
+        # shaded in the parent process and, being glossy, shaded again by
+        # the tiles)
+        return (PilotFigures(probe, cost, 0.0, int(index.size), int(pick.size), time.process_time() - c0,
+                             len(points.position), probe), grid, pick, None)
     # Shaded with the grid in two calls, by whole blocks: the blocks with
     # a point in a marked cell (a cell holding a mark), and the others
     # (nothing is invisible from them: their cuts are plain Lightcuts').
@@ -921,8 +931,7 @@ def _probe(scene, forest, tracer, points, index, rng, geometry=None) -> tuple[fl
     of the lights in markable nodes (PROBE_TOP_DEPTH, PROBE_MIN_NODE_RAYS:
     a node of depth <= 3 with >= 2 facing rays from the cell's points,
     none clear)."""
-    from .shadow import shadow_offset
-    from .visgrid import RayEnds, _clear_rays, _forest_lights, occluder_tracer
+    from .visgrid import RayEnds, _clear_rays, _forest_lights, _shadow_offset, occluder_tracer
     layout, target, is_dir = _forest_lights(scene, forest)
     if index.size == 0 or target.shape[0] == 0:
         return 0.0, 0.0
@@ -939,7 +948,7 @@ def _probe(scene, forest, tracer, points, index, rng, geometry=None) -> tuple[fl
     # grid's do, on Cycles' disk: RayEnds, sphere_lights.grid_ray_ends)
     ends = RayEnds.of(scene, forest, layout, tracer)
     clear = _clear_rays(occluder_tracer(scene, tracer), x[front], n[front], y[front], d[front],
-                        float(shadow_offset(scene)), 1 << 20, ends=ends,
+                        _shadow_offset(scene), 1 << 20, ends=ends,
                         lpos=None if ends is None else light[front])       # (F,)
     blocked = float(1.0 - clear.mean())
     if geometry is None:

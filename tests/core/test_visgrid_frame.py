@@ -221,9 +221,10 @@ def _frame(scene, width, height):
 @pytest.mark.parametrize("probe", [True, False], ids=["probe", "no probe"])
 def test_no_cell_where_no_shadow_ray_is_blocked(tmp_path, monkeypatch, probe):
     """A floor and a wall, no occluder: the probe finds no blocked ray and
-    the pilot shades nothing (without the probe: the plain pilot counts no
-    blocked shadow ray); nothing is built; the next render reads that from
-    the cache and runs no pilot."""
+    the pilot shades nothing (without the probe: it builds its cells, which
+    hold no mark, and shades nothing either: with a grid of no mark the cuts
+    are plain Lightcuts' cuts, the tiles shade those points); nothing is
+    built; the next render reads that from the cache and runs no pilot."""
     from lightcuts_core import visgrid_frame
     if not probe:
         monkeypatch.setattr(visgrid_frame, "PROBE_MIN_BLOCKED", -1.0)
@@ -241,7 +242,7 @@ def test_no_cell_where_no_shadow_ray_is_blocked(tmp_path, monkeypatch, probe):
     assert stats.cells_built == (0 if probe else stats.pilot.cells) and stats.cells_needed > 20
     assert (grid is None) if probe else not grid.marks.any()
     assert stats.pilot.blocked_fraction < 0.01 and stats.pilot.saving == 0
-    assert calls == ([] if probe else [(stats.pilot.points, True)])   # (without the probe: built, no mark)
+    assert calls == []              # (without the probe: built, no mark, not shaded)
     calls.clear()
     grid, stats = frame_grid(scene, renderer.forest, renderer.tracer, points, shade, cache_dir=str(tmp_path))
     assert stats.cells_built == 0 and stats.from_cache and calls == []
@@ -450,12 +451,14 @@ def test_the_same_frame_builds_the_same_cells_every_run(tmp_path, monkeypatch):
     assert a.stats.visibility_frame.cells_built == b.stats.visibility_frame.cells_built > 0
 
 
-def test_pilot_cells_without_a_mark_are_not_shaded_again(tmp_path, monkeypatch):
+def test_pilot_cells_without_a_mark_are_not_shaded(tmp_path, monkeypatch):
     """Shadow rays are blocked (partitions) but the pilot's cells mark
     nothing invisible (a build that finds no mark, patched in): the pilot
-    shades its points once, with its cells (its cuts are then plain
-    Lightcuts' cuts), not a second time; its saving is 0 and no other
-    cell is built."""
+    does not shade its points (with its cells their cuts would be plain
+    Lightcuts' cuts: the tiles shade them, as in a warm render; it used to
+    shade them once in the parent process, wasted where their samples have
+    glossy points); its saving is 0, its blocked figure the probe's, and no
+    other cell is built."""
     from lightcuts_core import visgrid_frame
     scene = testscenes.partition_room(2000, 160, 120)
     renderer, points, shade, calls = _frame(scene, 160, 120)
@@ -469,7 +472,8 @@ def test_pilot_cells_without_a_mark_are_not_shaded_again(tmp_path, monkeypatch):
     monkeypatch.setattr(visgrid_frame.VisibilityGrid, "build", classmethod(no_marks))
     grid, stats = frame_grid(scene, renderer.forest, renderer.tracer, points, shade, cache_dir=str(tmp_path))
     assert stats.pilot.blocked_fraction > 0.3 and stats.pilot.saving == 0
-    assert calls == [(stats.pilot.points, True)]
+    assert stats.pilot.blocked_fraction == stats.pilot.probe_blocked
+    assert calls == []
     assert stats.cells_built == stats.pilot.cells and not grid.marks.any()
     renderer.close()
 

@@ -35,7 +35,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m tools.bench.city_grid", description=__doc__.split("\n")[0])
     parser.add_argument("--npz", default="/tmp/lc-city/city.npz")
     parser.add_argument("--region", default="912,513,1008,567", help="X0,Y0,X1,Y1 of the 1920 x 1080 frame")
-    parser.add_argument("--modes", nargs="+", default=["plain", "cold"], choices=["plain", "cold", "warm"])
+    parser.add_argument("--modes", nargs="+", default=["plain", "cold"], choices=["plain", "cold", "warm"],
+                        help="rows in this order (repeat them to interleave: plain cold plain cold)")
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--max-cut", type=int, default=1000)
     parser.add_argument("--error", type=float, default=0.02)
@@ -87,7 +88,8 @@ def main(argv=None) -> int:
         if fs is not None:
             p = fs.pilot
             line += (f" | grid step {fs.seconds:.1f} cpu s, cells {fs.cells_in_grid}/{fs.cells_needed} in grid, "
-                     f"{fs.cells_built} built, {fs.cells_abandoned} past their budget")
+                     f"{fs.cells_built} built, {fs.cells_abandoned} past their budget, "
+                     f"pilot's cuts of {fs.points_reused} points in the image")
             if p is not None:
                 line += (f" | probe blocked {p.probe_blocked:.0%}, pilot's cuts' rays blocked {p.blocked_fraction:.0%},"
                          f" cost {p.cost:.0f} rays/cell saving "
