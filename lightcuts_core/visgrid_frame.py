@@ -51,7 +51,9 @@ of every benchmark scene. Here the frame decides:
    without the grid, for the saving; where none did, the cuts with the
    grid are plain Lightcuts' cuts and the saving is 0 with no second
    shading (the OBJ conference: 51% of its rays blocked, marks in 2 of its
-   11 pilot cells that its cuts never reach). The grid can only save
+   11 pilot cells that its cuts never reach); a pilot grid of no mark at
+   all (every cell past its budget, or none marked) is not shaded: the
+   tiles shade those points. The grid can only save
    refinements below blocked rays: when fewer than MIN_BLOCKED_FRACTION of
    the (plain) shadow rays are blocked, the saving is 0. Both sides are
    counted work, not timings, so that the same
