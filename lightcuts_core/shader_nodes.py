@@ -126,11 +126,14 @@ class Context:
     """
 
     def __init__(self, n, position, normal, geo_normal, incoming, footprint, attribute_fn,
-                 gradient_fn=None, textures=(), camera_to_world=None, window_fn=None, path=None):
+                 gradient_fn=None, textures=(), camera_to_world=None, window_fn=None, path=None,
+                 triangles_fn=None):
         self.n = int(n)
         # path_state.PathState of the rays that reached the points (Light
         # Path); None: camera rays of unknown length
         self.path = path_state.PathState.camera(self.n) if path is None else path
+        # triangles_fn() -> (P,3,3) world-space corners of each point's triangle, or None
+        self.triangles_fn = triangles_fn
         # window_fn(position (P,3)) -> (P,3) the Texture Coordinate's Window, or None
         self.window_fn = window_fn
         # (4,4) Cycles' camera-to-world (Vector Transform's camera space); None = identity
@@ -162,7 +165,7 @@ class Context:
         """The same points moved by ``offset (P,3)`` along their surface."""
         ctx = Context(self.n, self.position + offset, self.normal, self.geo_normal, self.incoming,
                       self.footprint, self._attribute_fn, self._gradient_fn, self.textures, self.camera_to_world,
-                      self.window_fn, self.path)
+                      self.window_fn, self.path, self.triangles_fn)
         ctx.offset = offset if self.offset is None else self.offset + offset
         return ctx
 
@@ -522,6 +525,7 @@ class OpDef:
 
 
 OPS: dict[str, OpDef] = {}
+_F32 = np.float32
 
 
 def _op(name, n_out=1):
@@ -1546,6 +1550,29 @@ def _tex_gabor(ctx, args, p):
     n = ctx.n
     return _gabor.tex_gabor(_v(args[0], n), _f(args[1], n), _f(args[2], n), _f(args[3], n), _f(args[4], n),
                             _v(args[5], n), int(p["dimensions"]))
+
+
+@_op("wireframe", 1)
+def _wireframe(ctx, args, p):
+    """Wireframe (svm/wireframe.h, world-space Size): args size. 1 where
+    the point is within Size / 2 of an edge of its triangle, else 0: with
+    corners C_i, for each edge e = C_i - C_{i-1} and d = P - C_i, Cycles'
+    test |e x d|^2 < |e|^2 (Size / 2)^2 (|e x d| / |e| the distance to the
+    edge's line), in float32. 0 without triangles (no mesh hit)."""
+    n = ctx.n
+    tris = None if ctx.triangles_fn is None else ctx.triangles_fn()
+    if tris is None:
+        return np.zeros(n, np.float32),
+    co = np.asarray(tris, np.float32)
+    half = (_F32(0.5) * _f(args[0], n)).astype(np.float32)
+    width2 = half * half                                                  # (Size / 2)^2
+    pos = np.asarray(ctx.position, np.float32)
+    wire = np.zeros(n, bool)
+    for i in range(3):
+        edge = co[:, i] - co[:, i - 1]                                    # C_i - C_{i2}, i2 = i - 1 (2 for i = 0)
+        crs = np.cross(edge, pos - co[:, i]).astype(np.float32)           # e x (P - C_i)
+        wire |= (crs * crs).sum(axis=1, dtype=np.float32) < (edge * edge).sum(axis=1, dtype=np.float32) * width2
+    return wire.astype(np.float32),
 
 
 @_op("tex_noise", 2)

@@ -583,4 +583,5 @@ def _context(scene, hit: SurfaceHit, rows: np.ndarray) -> "shader_nodes.Context"
         np.asarray(hit.geo_normal, np.float32)[rows], -np.asarray(hit.direction, np.float32)[rows],
         footprint, attribute, gradient, scene.textures, cycles_camera_to_world(scene),
         lambda position: camera.world_to_window(scene, position),
-        path=None if hit.path is None else hit.path.take(rows))
+        path=None if hit.path is None else hit.path.take(rows),
+        triangles_fn=lambda: np.take(scene.tri_vertices, tri, axis=0))    # (P,3,3) (the Wireframe's)

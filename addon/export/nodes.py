@@ -806,6 +806,14 @@ class ProgramBuilder:
         reg = self._once(node, build)
         return reg + {"Value": 0, "Phase": 1, "Intensity": 2}[name]
 
+    def _n_ShaderNodeWireframe(self, node, sock, name, feeds):
+        # Cycles svm_node_wireframe (world-space Size): the edges of the hit's
+        # triangle (Blender's tessellation, as Cycles'). Pixel Size needs the
+        # hit's ray differentials (dP), which the engine does not carry: named
+        if node.use_pixel_size:
+            return self._unsupported(node, feeds, "with 'Pixel Size'", sock=sock)
+        return self.emit("wireframe", [self._enabled_input(node, "Size", 0.01)], varying=True)
+
     def _once(self, node, build) -> int:
         """The first output register of node's op, emitted by build() once
         per node and group path (its outputs are read from one evaluation)."""

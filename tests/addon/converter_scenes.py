@@ -147,6 +147,9 @@ one variant per plane:
   plane 1 (UVs through Mapping): a 2D anisotropic Gabor's Phase through
   sin(2 pi Phase) (continuous across the phase's wrap) mixing two colours,
   times a 3D isotropic Gabor's Value on the UVs;
+- ``wireframe``: the Wireframe node in world units (Size; the triangles'
+  edges, each plane's quad two triangles). Plane 0 has no UV map: Size 0.2
+  mixing two colours; plane 1: Size 0.35 darkening the UV colour;
 - ``group``: one node group (Hue/Saturation and Math inside, a colour and
   a float input) used twice per material with different inputs, and a
   nested group.
@@ -162,7 +165,7 @@ import numpy as np
 import texture_scenes as ts
 
 # the kinds test_converters_cycles renders (and make_converter_refs.py makes)
-KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody", "tangent", "window", "noise_texture", "voronoi_texture", "wave_magic", "brick_texture", "procedural_bump", "texture_mapping", "gabor_texture", "bump_backface", "wavelength")
+KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody", "tangent", "window", "noise_texture", "voronoi_texture", "wave_magic", "brick_texture", "procedural_bump", "texture_mapping", "gabor_texture", "bump_backface", "wavelength", "wireframe")
 BENT = ("normal_coords", "normal_node", "vector_transform", "camera_nodes", "fresnel", "backface", "tangent", "window",
         "bump_backface")   # the kinds on bent, tilted, smooth planes
 SAMPLES = 64   # Cycles samples per reference (pixel-centre sampling, suns: no noise but the AA filter's)
@@ -238,7 +241,7 @@ def _planes(scene, kind, colour_of):
         if kind in ("vector_transform", "tangent"):
             ob.scale = (0.9, 0.75, 0.6)        # (normals: by the inverse transpose)
         if kind in ("noise_texture", "voronoi_texture", "wave_magic", "brick_texture", "procedural_bump",
-                    "texture_mapping", "gabor_texture") and k == 0:
+                    "texture_mapping", "gabor_texture", "wireframe") and k == 0:
             ob.data.uv_layers.remove(ob.data.uv_layers[0])     # (no UV map: nothing to bake over)
         if kind == "uv_maps":
             # a second UV map, "Decals": the first rotated by 90 degrees and scaled 1.5
@@ -1139,6 +1142,14 @@ def _gabor_texture(nt, k):
     return _mix_node(nt, "RGBA", "MULTIPLY", 1.0, tint, grain.outputs["Value"])
 
 
+def _wireframe(nt, k):
+    wire = nt.nodes.new("ShaderNodeWireframe")
+    wire.inputs["Size"].default_value = (0.2, 0.35)[k]
+    if k == 0:
+        return _mix_node(nt, "RGBA", "MIX", wire.outputs["Fac"], (0.8, 0.5, 0.2, 1.0), (0.1, 0.2, 0.6, 1.0))
+    return _mix_node(nt, "RGBA", "MIX", wire.outputs["Fac"], _uv_colour(nt), (0.05, 0.05, 0.05, 1.0))
+
+
 def _procedural_bump(nt, k):
     """(the Bump's Normal into the Diffuse BSDF's Normal; the colour a grey)."""
     bsdf = next(n for n in nt.nodes if n.bl_idname == "ShaderNodeBsdfDiffuse")
@@ -1275,7 +1286,7 @@ CHAINS = {"hue_sat": _hue_sat, "math": _math_chain, "vector_math": _vector_math,
           "noise_texture": _noise_texture, "voronoi_texture": _voronoi_texture,
           "wave_magic": _wave_magic, "brick_texture": _brick_texture,
           "procedural_bump": _procedural_bump, "texture_mapping": _texture_mapping,
-          "gabor_texture": _gabor_texture}
+          "gabor_texture": _gabor_texture, "wireframe": _wireframe}
 
 
 def build_scene(kind: str):

@@ -33,7 +33,6 @@ UNSUPPORTED = ['ShaderNodeAmbientOcclusion',
                'ShaderNodeTexSky',
                # (named by the same path; a test each since the issue 13 audit)
                'ShaderNodeTexEnvironment', 'ShaderNodeTexIES', 'ShaderNodeBevel',
-               'ShaderNodeWireframe',
                'ShaderNodeHairInfo', 'ShaderNodePointInfo', 'ShaderNodeParticleInfo', 'ShaderNodeLightFalloff',
                'ShaderNodeVolumeInfo']
 
@@ -48,6 +47,23 @@ def test_unsupported_node_is_named(addon, kind):
     info, warnings = _convert(mat)
     assert any(f"'{mat.name}'" in w and node.name in w and kind in w and "Color" in w
                for w in warnings), warnings
+
+
+def test_wireframe_is_native_and_its_pixel_size_named(addon):
+    """The Wireframe node in world units is one wireframe op (its Size);
+    with Pixel Size (a width in pixels, from the ray differentials the
+    engine does not carry) it is named."""
+    mat, nt, bsdf = _material("Wires")
+    wire = nt.nodes.new('ShaderNodeWireframe')
+    wire.inputs["Size"].default_value = 0.05
+    nt.links.new(wire.outputs["Fac"], bsdf.inputs["Color"])
+    from lightcuts_addon.export.nodes import TextureTable, build_program
+    ops = [op for op in build_program(mat, TextureTable())[0].ops if op.kind == "wireframe"]
+    assert len(ops) == 1 and np.allclose(ops[0].args[0], [0.05])
+    assert _convert(mat)[1] == []
+    wire.use_pixel_size = True
+    warnings = _convert(mat)[1]
+    assert any(f"'{mat.name}'" in w and wire.name in w and "Pixel Size" in w for w in warnings), warnings
 
 
 def test_unsupported_node_settings_are_named(addon):

@@ -1,10 +1,10 @@
 """The procedural textures evaluated per hit (Noise, Voronoi, Magic, Wave,
-Brick, Gabor and a node's own texture mapping: lightcuts_core.noise,
+Brick, Gabor, Wireframe and a node's own texture mapping: lightcuts_core.noise,
 .voronoi, .magic, .wave, .brick, .gabor, .texture_mapping) share the
 shading of the exact reference and of Lightcuts: at error 0 both images
 agree to float precision, per-pixel and block cuts, on a floor whose
 colour is a Brick (on mapped Object coordinates, its Bias a 3D Gabor's
-Value) of a Noise colour, a Voronoi colour and a Magic mortar on Object
+Value, its Mortar Smooth a Wireframe's Fac) of a Noise colour, a Voronoi colour and a Magic mortar on Object
 coordinates (no UV map read)."""
 
 import numpy as np
@@ -30,10 +30,11 @@ def _procedural_scene():
            sn.Op("tex_mapping", 15, [0], {"matrix": [0.8, -0.3, 0.0, 0.2, 0.3, 0.8, 0.0, -0.1, 0.0, 0.0, 1.0, 0.0],
                                           "normalize": False}),
            sn.Op("tex_gabor", 16, [0, [1.5], [2.0], [0.5], [0.7], [0.0, 0.0, 1.0]], {"dimensions": 3}),
-           sn.Op("tex_brick", 12, [15, 2, 4, 8, [1.2], [0.03], [0.2], 16, [0.5], [0.25]],
+           sn.Op("wireframe", 19, [[0.3]]),
+           sn.Op("tex_brick", 12, [15, 2, 4, 8, [1.2], [0.03], 19, 16, [0.5], [0.25]],
                  {"offset": 0.5, "offset_frequency": 2, "squash": 1.0, "squash_frequency": 2}),
            sn.Op("bsdf_diffuse", 14, [12, None])]
-    prog = sn.Program(ops, 19, 14, ["object"], []).check()
+    prog = sn.Program(ops, 20, 14, ["object"], []).check()
     progs = [""] * scene.mat_diffuse.shape[0]
     progs[0] = prog.to_json()
     scene.mat_program = tuple(progs)
