@@ -516,12 +516,13 @@ def pixel_footprint(scene: Scene, t: np.ndarray, direction: np.ndarray, geo_norm
 
 
 def surface_points(scene: Scene, tri_normal_geo: np.ndarray, origin, direction, hits,
-                   alpha_floor: np.ndarray | None = None, path=None) -> tuple:
+                   alpha_floor: np.ndarray | None = None, path=None, occluder=None) -> tuple:
     """ShadingPoints for the rays that hit, their materials evaluated at the
     hits (surface.evaluate_surface). alpha_floor (R,) or None: the rays'
     glossy-lobe alpha floor (Filter Glossy, specular.py). path: the rays'
     path_state.PathState (R rows) or None (camera rays: Light Path's
-    Ray Length then the hit's t). Returns (hit index
+    Ray Length then the hit's t). occluder: an ambient_occlusion.Occluder
+    for the Ambient Occlusion node's rays (None: AO 1). Returns (hit index
     (P,), points, SurfaceSample of the hits)."""
     hit = np.flatnonzero(hits.tri >= 0)
     tri = hits.tri[hit]
@@ -538,7 +539,7 @@ def surface_points(scene: Scene, tri_normal_geo: np.ndarray, origin, direction, 
         geo_normal=geo_n, footprint=pixel_footprint(scene, hits.t[hit], d, geo_n),
         alpha_floor=None if alpha_floor is None else np.asarray(alpha_floor)[hit],
         path=(path_state.PathState.camera(hit.size, np.asarray(hits.t, np.float32)[hit]) if path is None
-              else path.take(hit))))
+              else path.take(hit))), occluder=occluder)
     smooth_n = shading_n
     mapped = surface.normal is not smooth_n and bool(np.any(surface.normal != smooth_n))
     shading_n = surface.normal

@@ -40,6 +40,7 @@ import math
 
 import numpy as np
 
+from . import ambient_occlusion as _ao
 from . import blackbody as _blackbody
 from . import brick as _brick
 from . import gabor as _gabor
@@ -123,7 +124,11 @@ class Context:
     ``attribute_fn(name) -> (P,C) float32 or None`` interpolates a
     per-corner attribute; ``gradient_fn(name) -> (P,C,3)`` its world-space
     gradient along the triangle (for bump's shifted evaluations).
+    ``occluder``: an ambient_occlusion.Occluder (the scene's ray tracer, for
+    the Ambient Occlusion node's rays) or None (AO 1: no rays here).
     """
+
+    occluder = None
 
     def __init__(self, n, position, normal, geo_normal, incoming, footprint, attribute_fn,
                  gradient_fn=None, textures=(), camera_to_world=None, window_fn=None, path=None,
@@ -167,6 +172,7 @@ class Context:
                       self.footprint, self._attribute_fn, self._gradient_fn, self.textures, self.camera_to_world,
                       self.window_fn, self.path, self.triangles_fn)
         ctx.offset = offset if self.offset is None else self.offset + offset
+        ctx.occluder = self.occluder
         return ctx
 
 
@@ -1369,6 +1375,37 @@ def _fresnel(ctx, args, p):
         b = np.where(b < 0.5, 2.0 * b, 0.5 / (1.0 - b))                      # 2 blend | 0.5 / (1 - blend)
         out = 1.0 - np.where(x == 0.5, np.abs(c), np.abs(c) ** b)             # 1 - |c|^b
     return out.astype(np.float32),
+
+
+@_op("ambient_occlusion", 2)
+def _ambient_occlusion(ctx, args, p):
+    """Ambient Occlusion (svm_node_ao, svm_ao): args color, distance,
+    normal (None: the shading normal on the viewer's side, sd->N); params
+    samples, inside. AO = the unoccluded fraction of cosine-weighted
+    directions about N (-N for Inside) within distance
+    (ambient_occlusion.unoccluded_fraction: the node's samples as
+    stratified rays, ceil(sqrt(samples))^2 of them); 1 without an occluder,
+    or where distance <= 0 or samples < 1. Outputs Color = AO Color, AO."""
+    n = ctx.n
+    colour = _v(args[0], n)
+    dist = _f(args[1], n).astype(np.float64)
+    back = backfacing(ctx)
+    if args[2] is None:
+        nrm = np.asarray(ctx.normal, np.float64) * np.where(back, -1.0, 1.0)[:, None]
+    else:
+        nrm = _v(args[2], n).astype(np.float64)
+        nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-30)
+    if p.get("inside"):
+        nrm = -nrm                                                              # NODE_AO_INSIDE: N = -N
+    samples = int(p.get("samples", 16))
+    if ctx.occluder is None or samples < 1:
+        ao = np.ones(n, np.float32)
+    else:
+        # (in a Bump's height: from the shifted point, as Cycles' sd->P there)
+        position = np.asarray(ctx.position, np.float64)
+        ao = _ao.unoccluded_fraction(ctx.occluder, position, nrm, np.asarray(ctx.geo_normal, np.float64),
+                                     dist, samples)
+    return (colour * ao[:, None]).astype(np.float32), ao                        # Color = AO Color, AO
 
 
 @_op("tangent", 1)

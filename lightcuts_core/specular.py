@@ -121,6 +121,7 @@ import dataclasses
 
 import numpy as np
 
+from .ambient_occlusion import Occluder
 from . import dielectric, path_state
 from .envmap import background_radiance
 from .microfacet import concat_lobes
@@ -389,6 +390,8 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
     sample_key (S,) int64: each sample's key for the glossy rays' random
     numbers (None: its index; render.py: pixel x spp + sample)."""
     limits = (limits or PathLimits()).validate()
+    # (the Ambient Occlusion node's rays at every hit: ambient_occlusion.py)
+    occluder = Occluder(tracer, max(float(offset), 1e-6))
     n_samples = origin.shape[0]
     emission = np.zeros((n_samples, 3))
     background = np.zeros((n_samples, 3))
@@ -506,9 +509,10 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
                                      transparent.astype(np.int32), np.asarray(hits.t, np.float32))
         if floor.any():
             hit, points, surf = surface_points(scene, tri_normal_geo, org, dirn, hits, alpha_floor=floor,
-                                               path=state)
+                                               path=state, occluder=occluder)
         else:
-            hit, points, surf = surface_points(scene, tri_normal_geo, org, dirn, hits, path=state)
+            hit, points, surf = surface_points(scene, tri_normal_geo, org, dirn, hits, path=state,
+                                               occluder=occluder)
         if camera:
             first = (sample[hit], hits.tri[hit], points)
         if hit.size == 0:

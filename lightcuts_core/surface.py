@@ -288,8 +288,10 @@ def _blurred_glass(sample: SurfaceSample, hit: SurfaceHit) -> SurfaceSample:
     return sample
 
 
-def evaluate_surface(scene, hit: SurfaceHit) -> SurfaceSample:
-    """The SurfaceSample of ``scene``'s materials at ``hit``."""
+def evaluate_surface(scene, hit: SurfaceHit, occluder=None) -> SurfaceSample:
+    """The SurfaceSample of ``scene``'s materials at ``hit``. occluder: an
+    ambient_occlusion.Occluder for the Ambient Occlusion node's rays (None:
+    AO 1, as where Cycles evaluates a shader without ray tracing)."""
     mat = scene.tri_material[hit.tri]
     sample = SurfaceSample(
         diffuse=np.take(scene.mat_diffuse, mat, axis=0),
@@ -323,9 +325,9 @@ def evaluate_surface(scene, hit: SurfaceHit) -> SurfaceSample:
     for rows in np.split(order, cuts):
         m = int(mat[rows[0]])
         if batch_of[m] >= 0:
-            terms = batches[batch_of[m]].evaluate(_context(scene, hit, rows), mat[rows])
+            terms = batches[batch_of[m]].evaluate(_context(scene, hit, rows, occluder), mat[rows])
         else:
-            terms = shader_nodes.evaluate(programs[m], _context(scene, hit, rows))
+            terms = shader_nodes.evaluate(programs[m], _context(scene, hit, rows, occluder))
         for name in ("diffuse", "specular", "exponent", "normal", "alpha", "emission", "transmission",
                      "transmission_reflection", "ior"):
             getattr(sample, name)[rows] = getattr(terms, name)
@@ -556,7 +558,7 @@ def cycles_camera_to_world(scene) -> np.ndarray:
     return np.asarray(scene.camera_to_world, np.float64) @ flip
 
 
-def _context(scene, hit: SurfaceHit, rows: np.ndarray) -> "shader_nodes.Context":
+def _context(scene, hit: SurfaceHit, rows: np.ndarray, occluder=None) -> "shader_nodes.Context":
     """The shader_nodes.Context of the hits ``rows``: per-corner attributes
     interpolated at the hit, (1-u-v) a0 + u a1 + v a2, and their gradients
     along the triangle (gradient_table's rows of the hit triangles)."""
@@ -578,10 +580,12 @@ def _context(scene, hit: SurfaceHit, rows: np.ndarray) -> "shader_nodes.Context"
         return None if table is None else np.take(table, tri, axis=0)    # (P,C,3)
 
     footprint = None if hit.footprint is None else np.asarray(hit.footprint, np.float32)[rows]
-    return shader_nodes.Context(
+    ctx = shader_nodes.Context(
         rows.size, np.asarray(hit.position, np.float32)[rows], np.asarray(hit.normal, np.float32)[rows],
         np.asarray(hit.geo_normal, np.float32)[rows], -np.asarray(hit.direction, np.float32)[rows],
         footprint, attribute, gradient, scene.textures, cycles_camera_to_world(scene),
         lambda position: camera.world_to_window(scene, position),
         path=None if hit.path is None else hit.path.take(rows),
         triangles_fn=lambda: np.take(scene.tri_vertices, tri, axis=0))    # (P,3,3) (the Wireframe's)
+    ctx.occluder = occluder
+    return ctx

@@ -9,7 +9,8 @@ nodes (vectorised in the core, Cycles' semantics):
   Metallic, Emission, Transparent, Glass, Refraction, Mix Shader, Add Shader;
 - inputs: Texture Coordinate (UV, Generated, Object (of its own or another
   object), Normal in object space, Camera, Reflection), Camera Data, Fresnel,
-  Layer Weight, Object Info, UV Map,
+  Layer Weight, Object Info, UV Map, Ambient Occlusion (rays per hit; Only
+  Local warned),
   Color Attribute, Attribute (geometry: a UV map or colour attribute by
   name), Geometry (Position, Normal, True Normal, Incoming), Value, RGB;
 - textures: Image Texture (flat projection; Linear/Closest; Repeat,
@@ -1081,6 +1082,25 @@ class ProgramBuilder:
         # Cycles svm_node_layer_weight: its Fresnel and Facing outputs
         return self.emit("fresnel", [self.input(node, "Blend", 'float'), self._fresnel_normal(node)],
                          {"kind": "layer_fresnel" if name == "Fresnel" else "layer_facing"}, varying=True)
+
+    def _n_ShaderNodeAmbientOcclusion(self, node, sock, name, feeds):
+        # Cycles svm_node_ao (AmbientOcclusionNode::compile): Distance 0 and
+        # unlinked is NODE_AO_GLOBAL_RADIUS, the integrator's AO distance
+        # (the World's light_settings.distance); rays traced per hit
+        # (lightcuts_core.ambient_occlusion)
+        dist_sock = node.inputs.get("Distance")
+        distance = self.input(node, "Distance", 'float')
+        if not self.linked(dist_sock) and float(dist_sock.default_value) == 0.0:
+            import bpy
+            world = bpy.context.scene.world if bpy.context.scene else None
+            distance = [float(world.light_settings.distance) if world is not None else 10.0]
+        if getattr(node, "only_local", False):
+            self.problems.append(f"Only Local of {node.name} is not supported (rendered with every object "
+                                 "occluding)")
+        normal = self.input(node, "Normal", 'vector') if self.linked(node.inputs.get("Normal")) else None
+        reg = self.emit("ambient_occlusion", [self.input(node, "Color", 'vector'), distance, normal],
+                        {"samples": int(node.samples), "inside": bool(node.inside)}, varying=True)
+        return reg + (1 if name == "AO" else 0)
 
     def _n_ShaderNodeNormal(self, node, sock, name, feeds):
         # Cycles svm_node_normal: Normal = the node's unit direction (its Normal

@@ -150,6 +150,12 @@ one variant per plane:
 - ``wireframe``: the Wireframe node in world units (Size; the triangles'
   edges, each plane's quad two triangles). Plane 0 has no UV map: Size 0.2
   mixing two colours; plane 1: Size 0.35 darkening the UV colour;
+- ``ambient_occlusion``: the Ambient Occlusion node beside a wall (2 x
+  0.6 m, standing across each plane at y = 0.6, grey Lambert): its Color
+  output (the UV colour times AO, Distance 0.8, 16 samples) into the
+  colour (plane 0); its AO output (Distance 0: the World's AO distance,
+  Cycles' NODE_AO_GLOBAL_RADIUS) through Math into the red channel, and an
+  Inside AO (Distance 0.5) into the blue (plane 1);
 - ``group``: one node group (Hue/Saturation and Math inside, a colour and
   a float input) used twice per material with different inputs, and a
   nested group.
@@ -165,7 +171,7 @@ import numpy as np
 import texture_scenes as ts
 
 # the kinds test_converters_cycles renders (and make_converter_refs.py makes)
-KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody", "tangent", "window", "noise_texture", "voronoi_texture", "wave_magic", "brick_texture", "procedural_bump", "texture_mapping", "gabor_texture", "bump_backface", "wavelength", "wireframe")
+KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody", "tangent", "window", "noise_texture", "voronoi_texture", "wave_magic", "brick_texture", "procedural_bump", "texture_mapping", "gabor_texture", "bump_backface", "wavelength", "wireframe", "ambient_occlusion")
 BENT = ("normal_coords", "normal_node", "vector_transform", "camera_nodes", "fresnel", "backface", "tangent", "window",
         "bump_backface")   # the kinds on bent, tilted, smooth planes
 SAMPLES = 64   # Cycles samples per reference (pixel-centre sampling, suns: no noise but the AA filter's)
@@ -1201,6 +1207,32 @@ def _window(nt, k):
     return _rgb(nt, _lin(nt, f, 0.6, 0.2), _lin(nt, y, 0.5, 0.3), _lin(nt, x, 0.5, 0.2))
 
 
+def _ambient_occlusion(nt, k):
+    """Ambient Occlusion's Color (plane 0) and AO outputs (plane 1)."""
+    ao = nt.nodes.new("ShaderNodeAmbientOcclusion")
+    ao.samples = 16
+    if k == 0:
+        ao.inputs["Distance"].default_value = 0.8
+        nt.links.new(_uv_colour(nt), ao.inputs["Color"])
+        return ao.outputs["Color"]
+    ao.inputs["Distance"].default_value = 0.0
+    inside = nt.nodes.new("ShaderNodeAmbientOcclusion")
+    inside.inside = True
+    inside.inputs["Distance"].default_value = 0.5
+    return _rgb(nt, _lin(nt, ao.outputs["AO"], 0.8, 0.1), 0.5, _lin(nt, inside.outputs["AO"], 0.6, 0.2))
+
+
+def _ao_walls(scene):
+    """A grey wall (2 x 0.6 m) standing across each plane at y = 0.6."""
+    mat, nt, bsdf = ts._node_material("AOWall")
+    bsdf.inputs["Color"].default_value = (0.5, 0.5, 0.5, 1.0)
+    for k, x in enumerate((-1.3, 1.3)):
+        ob = ts._grid(f"AOWall{k}", 1, 1, 2.0, 0.6)
+        ob.location = (x, 0.6, 0.3)
+        ob.rotation_euler.x = math.pi / 2
+        ob.data.materials.append(mat)
+
+
 def _inner_group():
     """A group: Colour out = Hue/Saturation(Colour in, Saturation = 0.5 + Amount)."""
     group = bpy.data.node_groups.get("LC Inner")
@@ -1286,7 +1318,8 @@ CHAINS = {"hue_sat": _hue_sat, "math": _math_chain, "vector_math": _vector_math,
           "noise_texture": _noise_texture, "voronoi_texture": _voronoi_texture,
           "wave_magic": _wave_magic, "brick_texture": _brick_texture,
           "procedural_bump": _procedural_bump, "texture_mapping": _texture_mapping,
-          "gabor_texture": _gabor_texture, "wireframe": _wireframe}
+          "gabor_texture": _gabor_texture, "wireframe": _wireframe,
+          "ambient_occlusion": _ambient_occlusion}
 
 
 def build_scene(kind: str):
@@ -1294,6 +1327,8 @@ def build_scene(kind: str):
         raise ValueError(f"kind: expected one of {KINDS}, got {kind!r}")
     scene = ts._scene()
     _planes(scene, kind, CHAINS[kind])
+    if kind == "ambient_occlusion":
+        _ao_walls(scene)
     bpy.context.view_layer.update()
     return scene
 

@@ -29,8 +29,7 @@ def _convert(mat):
 
 # Nodes not evaluated natively and not baked here (their colour output on
 # the Diffuse BSDF's Color): each must be named, with material and socket.
-UNSUPPORTED = ['ShaderNodeAmbientOcclusion',
-               'ShaderNodeTexSky',
+UNSUPPORTED = ['ShaderNodeTexSky',
                # (named by the same path; a test each since the issue 13 audit)
                'ShaderNodeTexEnvironment', 'ShaderNodeTexIES', 'ShaderNodeBevel',
                'ShaderNodeHairInfo', 'ShaderNodePointInfo', 'ShaderNodeParticleInfo', 'ShaderNodeLightFalloff',
@@ -102,11 +101,13 @@ def test_unsupported_node_settings_are_named(addon):
     ('ShaderNodeLayerWeight', {}),
     ('ShaderNodeNormalMap', {"space": 'OBJECT'}),
     ('ShaderNodeNormalMap', {"space": 'BLENDER_WORLD'}),
-    ('ShaderNodeObjectInfo', {})])
+    ('ShaderNodeObjectInfo', {}),
+    ('ShaderNodeAmbientOcclusion', {"inside": True})])
 def test_formerly_warned_nodes_are_native(addon, kind, setting):
     """Map Range's modes and vector type, Clamp's Range, Vector Rotate,
     Vector Transform, Camera Data, Fresnel, Layer Weight, the Normal node
-    (its Dot), Normal Maps in object / world space and Object Info become
+    (its Dot), Normal Maps in object / world space, Object Info and Ambient
+    Occlusion (Inside) become
     program operations, fed by the UVs,
     without a warning or a bake (their values against Cycles:
     test_converters_cycles)."""
@@ -126,9 +127,22 @@ def test_formerly_warned_nodes_are_native(addon, kind, setting):
     assert info.program is not None
     kinds = {op.kind for op in info.program.ops}
     assert kinds & {"map_range", "clamp", "vector_rotate", "normal_dot", "vector_transform", "camera_data",
-                    "fresnel", "normal_map_space", "object_info"}, kinds
+                    "fresnel", "normal_map_space", "object_info", "ambient_occlusion"}, kinds
     if kind == 'ShaderNodeVectorTransform' or setting.get("space") == 'OBJECT':
         assert "object_matrix" in info.program.attributes
+
+
+def test_ambient_occlusion_only_local_is_named(addon):
+    """Ambient Occlusion's Only Local (Cycles' scene_intersect_local: only
+    the shaded object occludes) is not honoured: every object occludes, and
+    the warning names the material, the node and the setting."""
+    mat, nt, bsdf = _material("LocalAO")
+    node = nt.nodes.new('ShaderNodeAmbientOcclusion')
+    node.only_local = True
+    nt.links.new(node.outputs["Color"], bsdf.inputs["Color"])
+    info, warnings = _convert(mat)
+    assert any("'LocalAO'" in w and node.name in w and "Only Local" in w for w in warnings), warnings
+    assert "ambient_occlusion" in {op.kind for op in info.program.ops}
 
 
 def test_textured_material_becomes_a_program(addon):
