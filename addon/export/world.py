@@ -21,7 +21,11 @@ under the world only):
   image, whose Vector is unlinked, or comes from a Texture Coordinate node's
   Generated / Object output (no object set), directly or through a Mapping
   node (any vector type; only its rotation is used: a location or a
-  non-uniform / negative scale gets a warning and is ignored). The pixels are
+  non-uniform / negative scale gets a warning and is ignored), then the
+  node's own texture mapping (node.texture_mapping, as Cycles applies it:
+  lightcuts_core.texture_mapping; lookup = own @ Mapping; only a rotation
+  times a uniform positive scale: a translation, a non-uniform scale or an
+  axis set to None gets a warning naming the world and node). The pixels are
   read with ``image.pixels.foreach_get``: float images are linear already
   (Blender linearises float buffers on load); byte images hold the file's
   values, converted with the sRGB curve for the sRGB colour space, kept for
@@ -53,6 +57,7 @@ import numpy as np
 
 from lightcuts_core import conversions, envmap
 from lightcuts_core.scene import AREA_CAMERA, AREA_GLOSSY, AREA_TRANSMISSION
+from lightcuts_core.texture_mapping import TextureMapping
 
 # colour spaces of byte images whose values are used as they are
 LINEAR_SPACES = ("Non-Color", "Linear Rec.709", "scene_linear", "Linear", "Raw")
@@ -202,7 +207,54 @@ def _mapping_lookup(node, warnings):
     return r.T if vector_type == "TEXTURE" else r
 
 
-def _environment_lookup(env, warnings):
+def _own_mapping_lookup(env, world_name, warnings):
+    """Lookup matrix (3,3) of an Environment Texture's own texture mapping
+    (node.texture_mapping), applied by Cycles after the Vector input and
+    before the lookup (EnvironmentTextureNode::compile: tex_mapping.
+    compile_begin; lightcuts_core.texture_mapping): v' = M[:, :3] v + M[:, 3].
+    The lookup's direction_to_equirectangular ignores |v'|, so a linear part
+    c R (c > 0, R a rotation) is the rotation R; a translation, or a linear
+    part that is not c R (a non-uniform or negative scale, an axis set to
+    None or repeated), bends the directions and is ignored with a warning
+    naming the world and the node."""
+    tm = getattr(env, "texture_mapping", None)
+    if tm is None:
+        return np.eye(3)
+    where = f"World '{world_name}': Environment Texture '{env.name}' texture mapping ('texture_mapping')"
+    ignored = [w for w, on in (("use_min", tm.use_min), ("use_max", tm.use_max),
+                               (f"mapping {tm.mapping}", tm.mapping != "FLAT")) if on]
+    if ignored:
+        warnings.append(f"{where}: {', '.join(ignored)} is ignored (Cycles 5.0.1 does not read it either)")
+    mapping = TextureMapping(tuple(tm.translation), tuple(tm.rotation), tuple(tm.scale), tm.vector_type,
+                             (tm.mapping_x, tm.mapping_y, tm.mapping_z))
+    if mapping.skip():
+        return np.eye(3)
+    m = mapping.matrix().astype(np.float64)          # (3, 4): v' = M[:, :3] v + M[:, 3]
+    if np.any(np.abs(m[:, 3]) > 1e-9):
+        t = tm.translation
+        warnings.append(f"{where}: Location ({t[0]:.4g}, {t[1]:.4g}, {t[2]:.4g}) is not supported for an "
+                        f"environment (directions only): ignored")
+    linear = m[:, :3]
+    det = np.linalg.det(linear)
+    c = np.cbrt(det) if det > 0 else 0.0             # L = c R  =>  det L = c^3
+    rotation = linear / c if c > 0 else None
+    if rotation is None or not np.allclose(rotation.T @ rotation, np.eye(3), atol=1e-5):
+        s = tm.scale
+        warnings.append(f"{where}: Scale ({s[0]:.4g}, {s[1]:.4g}, {s[2]:.4g}) / axes ({tm.mapping_x}, "
+                        f"{tm.mapping_y}, {tm.mapping_z}) is not a rotation times a uniform positive scale, "
+                        f"not supported for an environment: only its identity is used")
+        return np.eye(3)
+    return rotation
+
+
+def _environment_lookup(env, warnings, world_name=""):
+    """Lookup matrix (3,3) of an Environment Texture's Vector input, then of
+    its own texture mapping: lookup = own @ Mapping (the map's direction =
+    lookup @ world direction)."""
+    return _own_mapping_lookup(env, world_name, warnings) @ _vector_lookup(env, warnings)
+
+
+def _vector_lookup(env, warnings):
     """Lookup matrix (3,3) of an Environment Texture's Vector input."""
     node, out = _follow(env.inputs["Vector"])
     lookup = np.eye(3)
@@ -225,7 +277,7 @@ def _environment_lookup(env, warnings):
     return lookup
 
 
-def _environment(socket, label, warnings):
+def _environment(socket, label, warnings, world_name=""):
     """An environment map feeding a Color input: dict(image (H,W,3) linear,
     multiplier (3,), lookup (3,3), node), or None when the input is not
     (supported as) one."""
@@ -245,7 +297,7 @@ def _environment(socket, label, warnings):
     image = _image_pixels(node.image, f"{label} Environment Texture '{node.name}'", warnings)
     if image is None:
         return None
-    return {"image": image, "multiplier": multiplier, "lookup": _environment_lookup(node, warnings),
+    return {"image": image, "multiplier": multiplier, "lookup": _environment_lookup(node, warnings, world_name),
             "node": node}
 
 
@@ -278,7 +330,7 @@ def world_light(world):
         return np.zeros(3), None, warnings
     if node.bl_idname in ("ShaderNodeBackground", "ShaderNodeEmission"):
         label = f"'{node.name}' Color"
-        env = _environment(node.inputs["Color"], label, warnings)
+        env = _environment(node.inputs["Color"], label, warnings, world.name)
         strength = _float_input(node.inputs["Strength"], f"'{node.name}' Strength", warnings)
         if env is not None:
             env["scale"] = np.maximum(env["multiplier"] * max(strength, 0.0), 0.0)

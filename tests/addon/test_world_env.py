@@ -205,6 +205,79 @@ def test_bright_environment_exports_its_direction_through_the_mapping():
     assert d4[np.argmax(y4)] @ map_sun > math.cos(math.radians(3))
 
 
+def test_environment_node_own_texture_mapping_rotates_as_cycles():
+    """The Environment Texture's own texture mapping (node.texture_mapping)
+    after its Vector input, as Cycles' TextureMapping::compute_transform:
+    POINT lookup = Rz Ry Rx, TEXTURE its inverse; composed after the
+    Mapping node (lookup = own @ Mapping)."""
+    env_scenes.build_env_scene("bright")
+    _, reference, _ = _export()
+    tree, bg, env = _world_nodes()
+    mapping = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeMapping")
+    c, s = math.cos(env_scenes.MAPPING_Z), math.sin(env_scenes.MAPPING_Z)
+    rz = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    np.testing.assert_allclose(reference["world_env_lookup"], rz, atol=1e-6)
+    # the Mapping's rotation moved into the node's own mapping: the same lights and lookup
+    mapping.inputs["Rotation"].default_value = (0.0, 0.0, 0.0)
+    env.texture_mapping.rotation = (0.0, 0.0, env_scenes.MAPPING_Z)
+    _, arrays, warnings = _export()
+    assert not warnings, warnings
+    np.testing.assert_allclose(arrays["world_env_lookup"], rz, atol=1e-6)
+    np.testing.assert_allclose(arrays["directional_direction"], reference["directional_direction"], atol=1e-5)
+    # TEXTURE type with the opposite rotation, and a uniform scale (|v| does not matter)
+    env.texture_mapping.vector_type = "TEXTURE"
+    env.texture_mapping.rotation = (0.0, 0.0, -env_scenes.MAPPING_Z)
+    env.texture_mapping.scale = (3.0, 3.0, 3.0)
+    _, arrays, warnings = _export()
+    assert not warnings, warnings
+    np.testing.assert_allclose(arrays["world_env_lookup"], rz, atol=1e-6)
+    # both: own @ Mapping; Rx(90 deg) after Rz (Cycles' transform_euler: Rz Ry Rx)
+    env.texture_mapping.vector_type = "POINT"
+    env.texture_mapping.scale = (1.0, 1.0, 1.0)
+    env.texture_mapping.rotation = (math.pi / 2, 0.0, 0.0)
+    mapping.inputs["Rotation"].default_value = (0.0, 0.0, env_scenes.MAPPING_Z)
+    _, arrays, warnings = _export()
+    assert not warnings, warnings
+    rx = np.array([[1, 0, 0], [0, 0, -1], [0, 1, 0]])
+    np.testing.assert_allclose(arrays["world_env_lookup"], rx @ rz, atol=1e-6)
+    # the bright blob's light moves with it: world direction = lookup^T (map direction)
+    y = arrays["directional_irradiance"].astype(np.float64) @ LUM
+    map_sun = rz @ env_scenes.sun_direction()
+    sun = (rx @ rz).T @ map_sun
+    assert arrays["directional_direction"][np.argmax(y)] @ (rz.T @ map_sun) < math.cos(math.radians(10))
+    assert arrays["directional_direction"][np.argmax(y)] @ sun > math.cos(math.radians(3))
+
+
+def test_environment_node_own_texture_mapping_unsupported_parts_warn():
+    env_scenes.build_env_scene("bright")
+    world = bpy.context.scene.world
+    tree, bg, env = _world_nodes()
+    _, reference, _ = _export(64)
+    tm = env.texture_mapping
+    tm.translation = (0.0, 1.0, 0.0)
+    _, arrays, warnings = _export(64)
+    assert len(warnings) == 1 and world.name in warnings[0] and env.name in warnings[0] \
+        and "Location" in warnings[0], warnings
+    np.testing.assert_allclose(arrays["world_env_lookup"], reference["world_env_lookup"], atol=1e-6)
+    tm.translation = (0.0, 0.0, 0.0)
+    for scale, axes in (((1.0, 2.0, 1.0), ("X", "Y", "Z")), ((-1.0, -1.0, -1.0), ("X", "Y", "Z")),
+                        ((1.0, 1.0, 1.0), ("X", "NONE", "Z")), ((1.0, 1.0, 1.0), ("Y", "X", "Z"))):
+        tm.scale = scale
+        tm.mapping_x, tm.mapping_y, tm.mapping_z = axes
+        _, arrays, warnings = _export(64)
+        assert len(warnings) == 1 and world.name in warnings[0] and env.name in warnings[0] \
+            and "Scale" in warnings[0], (scale, axes, warnings)
+        np.testing.assert_allclose(arrays["world_env_lookup"], reference["world_env_lookup"], atol=1e-6)
+    tm.scale = (1.0, 1.0, 1.0)
+    tm.mapping_x, tm.mapping_y, tm.mapping_z = "Y", "Z", "X"      # a cyclic permutation: a rotation
+    _, arrays, warnings = _export(64)
+    assert not warnings, warnings
+    tm.mapping_x, tm.mapping_y, tm.mapping_z = "X", "Y", "Z"
+    tm.use_min = True
+    _, _, warnings = _export(64)
+    assert len(warnings) == 1 and env.name in warnings[0] and "use_min" in warnings[0], warnings
+
+
 def test_mix_multiply_colour_and_byte_images():
     import OpenImageIO as oiio
     env_scenes.build_env_scene("constant")
