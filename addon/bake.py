@@ -53,15 +53,12 @@ import bpy
 import numpy as np
 
 from . import bake_average
-from .export.nodes import bake_sources
+from .export.nodes import NOT_BAKEABLE, bake_sources
 
 BAKE_RESOLUTION = 256
 PREFIX = "LC bake "
-# Nodes whose value depends on the ray or the view: a bake over UVs would be wrong
-# (Fresnel, Layer Weight, Camera Data: native, addon/export/nodes.py; kept here for node groups)
-NOT_BAKEABLE = {'ShaderNodeLightPath', 'ShaderNodeFresnel', 'ShaderNodeLayerWeight', 'ShaderNodeAmbientOcclusion',
-                'ShaderNodeCameraData', 'ShaderNodeBevel', 'ShaderNodeWireframe', 'ShaderNodeParticleInfo',
-                'ShaderNodeHairInfo', 'ShaderNodePointInfo', 'ShaderNodeLightFalloff', 'ShaderNodeTexSky'}
+# Nodes whose value depends on the ray or the view (not baked): NOT_BAKEABLE of
+# addon/export/nodes.py, whose warnings give the bake hint only where it helps
 
 
 def _subgraph_digest(node, out_name, h, seen):

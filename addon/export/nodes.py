@@ -447,7 +447,13 @@ class ProgramBuilder:
                 average = value
                 return self.emit("const", [[average[0]] if sock.type == 'VALUE' else average])
         detail = f" {what}" if what else ""
-        hint = " (Render > Bake Lightcuts Procedurals bakes it)" if sock is not None else ""
+        if sock is None:
+            hint = ""
+        elif node.bl_idname in NOT_BAKEABLE:
+            # addon/bake.py skips these: the hint would send the user to a bake that does nothing
+            hint = " (its value depends on the ray or the view: Bake Lightcuts Procedurals cannot bake it)"
+        else:
+            hint = " (Render > Bake Lightcuts Procedurals bakes it)"
         self.problems.append(f"node '{node.name}' ({node.bl_idname}){detail} is not supported"
                              + (f" (it feeds {feeds})" if feeds else "") + "; using the socket's own value" + hint)
         return None
@@ -1146,6 +1152,14 @@ class ProgramBuilder:
                                   self._normal_in(node), h],
                          {"invert": bool(node.invert), "height_ops": height_ops,
                           "filter_width": filter_width}, varying=True)
+
+
+# Nodes whose value depends on the ray or the view: a bake over UVs would be wrong,
+# so addon/bake.py does not bake them and their warning gives no bake hint
+# (Fresnel, Layer Weight, Camera Data: native here; kept for node groups)
+NOT_BAKEABLE = {'ShaderNodeLightPath', 'ShaderNodeFresnel', 'ShaderNodeLayerWeight', 'ShaderNodeAmbientOcclusion',
+                'ShaderNodeCameraData', 'ShaderNodeBevel', 'ShaderNodeWireframe', 'ShaderNodeParticleInfo',
+                'ShaderNodeHairInfo', 'ShaderNodePointInfo', 'ShaderNodeLightFalloff', 'ShaderNodeTexSky'}
 
 
 def _texture_mapping(node):

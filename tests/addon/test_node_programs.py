@@ -36,6 +36,13 @@ UNSUPPORTED = ['ShaderNodeTexSky',
                'ShaderNodeVolumeInfo']
 
 
+# Of those, the nodes whose value depends on the ray or the view, which
+# addon/bake.py does not bake: their warning must not send the user to the bake
+RAY_DEPENDENT = {'ShaderNodeAmbientOcclusion', 'ShaderNodeTexSky', 'ShaderNodeBevel', 'ShaderNodeHairInfo',
+                 'ShaderNodePointInfo', 'ShaderNodeParticleInfo', 'ShaderNodeLightFalloff'}
+BAKE_HINT = "Render > Bake Lightcuts Procedurals bakes it"
+
+
 @pytest.mark.parametrize("kind", UNSUPPORTED)
 def test_unsupported_node_is_named(addon, kind):
     mat, nt, bsdf = _material(f"Uses{kind}")
@@ -44,8 +51,13 @@ def test_unsupported_node_is_named(addon, kind):
                next((o for o in node.outputs if o.type == 'VECTOR'), None))
     nt.links.new(out, bsdf.inputs["Color"])
     info, warnings = _convert(mat)
-    assert any(f"'{mat.name}'" in w and node.name in w and kind in w and "Color" in w
-               for w in warnings), warnings
+    named = [w for w in warnings if f"'{mat.name}'" in w and node.name in w and kind in w and "Color" in w]
+    assert named, warnings
+    # the bake hint only where the bake serves the node
+    if kind in RAY_DEPENDENT:
+        assert not any(BAKE_HINT in w for w in named) and any("cannot bake it" in w for w in named), named
+    else:
+        assert any(BAKE_HINT in w for w in named), named
 
 
 def test_wireframe_is_native_and_its_pixel_size_named(addon):
@@ -63,6 +75,8 @@ def test_wireframe_is_native_and_its_pixel_size_named(addon):
     wire.use_pixel_size = True
     warnings = _convert(mat)[1]
     assert any(f"'{mat.name}'" in w and wire.name in w and "Pixel Size" in w for w in warnings), warnings
+    # addon/bake.py does not bake a Wireframe: no bake hint
+    assert not any(BAKE_HINT in w for w in warnings) and any("cannot bake it" in w for w in warnings), warnings
 
 
 def test_unsupported_node_settings_are_named(addon):
