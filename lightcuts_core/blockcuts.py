@@ -321,49 +321,6 @@ def _normal_groups(morton, normal, top):
 
 
 
-# A GGX block whose mirror-direction cone is wider than this fraction of its
-# narrowest lobe's width starts as single points (_wide_mirror_points); None:
-# off, the default: at 0.35 the normal map's cuts shrink 4% but its CPU is
-# not lower beyond the noise (docs/PERFORMANCE.md, "The single-point start
-# again"; tools/bench/bench_wide_mirror_start.py measures it).
-WIDE_MIRROR_START = None
-
-
-def _wide_mirror_points(points, start, end, level):
-    """(start, end, level) of the starting blocks (runs [start, end) of
-    points in Morton order, their levels) with every block that has a GGX
-    point and whose mirror directions' bounding cone (_cone_of) has a
-    half-angle above WIDE_MIRROR_START atan(alpha_min) (alpha_min = sqrt(a2)
-    of its smoothest GGX point: the lobe's width) replaced by blocks of one
-    point each (level 0).
-
-    Why (docs/PERFORMANCE.md, "session 12"): the block's GGX bound takes
-    D's peak over every light within its mirror cone, so a ridged block's
-    bound covers the union of its points' highlights and its cut refines
-    to the darkest point's threshold; its points' own bounds do not. A
-    block of one point is bounded as that point (bounds.error_bound), so
-    the guarantee is unchanged."""
-    ggx = points.ggx_lobe
-    if ggx is None or not ggx.any():
-        return start, end, level
-    a2 = np.where(ggx, ggx_table(points)[:, 0], np.inf)
-    a2_min = np.minimum.reduceat(a2, start)
-    has_ggx = np.isfinite(a2_min) & (end - start > 1)
-    if not has_ggx.any():
-        return start, end, level
-    _, cos_m = _cone_of(points.mirror, start)
-    half = np.arccos(np.clip(cos_m, -1, 1))                          # the mirror cone's half-angle
-    width = np.arctan(np.sqrt(np.where(has_ggx, a2_min, 0)))         # atan(alpha_min)
-    wide = has_ggx & (half > WIDE_MIRROR_START * width)
-    if not wide.any():
-        return start, end, level
-    count = np.where(wide, end - start, 1)
-    rep, within = _expand(start, count)
-    new_start = start[rep] + within
-    new_end = np.where(wide[rep], new_start + 1, end[rep])
-    return new_start, new_end, np.where(wide[rep], 0, level[rep])
-
-
 def _block_cells(cell, run, n_runs):
     """(G, BLOCK_CELLS) int32: the distinct visibility-grid cells of the
     points of each run (cell (N,) per point, run (N,) its run), padded with
@@ -886,9 +843,6 @@ class BlockCuts(CutRefinement):
             run_start = np.flatnonzero(np.r_[True, code[1:] != code[:-1]])
             run_end = np.r_[run_start[1:], n_points]
             level = np.full(run_start.size, top)
-            if top > 0 and WIDE_MIRROR_START is not None:
-                # (GGX blocks whose mirror cone is wide for their lobe: their points)
-                run_start, run_end, level = _wide_mirror_points(pts, run_start, run_end, level)
             gids = groups.add(run_start, run_end, level, np.where(level == 0, morton[run_start], code[run_start]))
             self.point_group = np.repeat(gids, run_end - run_start)
             # (slots per point ~ the cut size; pages are mapped at first touch,

@@ -304,34 +304,3 @@ def test_ridged_blocks_are_grouped_by_normal():
     for g in range(4):
         rows = regroup[64 + 16 * g: 80 + 16 * g]
         assert np.all(np.diff(morton[rows]) > 0)
-
-
-def test_wide_mirror_ggx_blocks_start_as_points(ridged, monkeypatch):
-    """With blockcuts.WIDE_MIRROR_START set, GGX blocks whose mirror cone is
-    wide for their lobe start as single points (blockcuts._wide_mirror_points):
-    on the ridged room many do, every
-    pixel stays within its cut's bound and error 0 is the exact reference;
-    the flat blocks and the blocks without a GGX point keep their size."""
-    from lightcuts_core import blockcuts as bc
-    renderer, reference = ridged
-    made = []
-    original = bc._wide_mirror_points
-
-    def spy(points, start, end, level):
-        out = original(points, start, end, level)
-        made.append(int((out[2] == 0).sum()))
-        _, cos_m = bc._cone_of(points.mirror, start)
-        ggx = np.add.reduceat(points.ggx_lobe.astype(np.int64), start) > 0
-        kept = np.isin(start, out[0][out[2] > 0])
-        assert np.all(kept[~ggx])                                 # no GGX point: kept
-        assert np.all(kept[cos_m >= np.cos(np.radians(0.5))])     # a flat block's mirror cone: kept
-        assert np.all(out[1][out[2] == 0] - out[0][out[2] == 0] == 1)
-        return out
-
-    monkeypatch.setattr(bc, "_wide_mirror_points", spy)
-    monkeypatch.setattr(bc, "WIDE_MIRROR_START", 0.35)       # (off by default)
-    assert_within_cut_bound(renderer.render(_block("default", max_cut=10 ** 7, processes=False)), reference)
-    exact = renderer.render(_block("default", error=0.0, max_cut=10 ** 7, processes=False))
-    np.testing.assert_allclose(exact.radiance, reference.radiance, rtol=1e-5,
-                               atol=1e-6 * reference.radiance.max())
-    assert min(made) > 0.1 * 48 * 36
