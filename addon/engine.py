@@ -62,9 +62,14 @@ def core_render(scene, settings, progress=None, cancel=None, **kwargs):
 
 def core_render_motion(motion, settings, progress=None, cancel=None, **kwargs):
     """lightcuts_core.motion.render_motion (motion blur: the scene at the
-    shutter times, export/motion.py), a seam as core_render."""
+    shutter times, export/motion.py), a seam as core_render. The steps are
+    given up as core_render's scene, per time (render_motion's
+    give_up_scene: each step's private copy freed while it renders, the
+    step dropped once rendered), unless LAST_RENDER keeps them
+    (KEEP_EXPORT)."""
     from lightcuts_core.motion import render_motion
-    return render_motion(motion, settings, progress=progress, cancel=cancel, **kwargs)
+    return render_motion(motion, settings, progress=progress, cancel=cancel, give_up_scene=not KEEP_EXPORT,
+                         **kwargs)
 
 
 # Material and light previews (the preview sphere and the icons: Blender's
@@ -255,6 +260,7 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
                 exported, motion = exported_motion.main, exported_motion.motion
                 LAST_RENDER["motion_full_exports"] = exported_motion.full_exports
                 export_warnings = exported_motion.warnings
+                exported_motion = None     # (held by the names above; let go with them)
             else:
                 # (previews render through Blender's camera override)
                 exported = export_scene(depsgraph, _PreviewProps(props) if self.is_preview else props,
@@ -320,6 +326,9 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
                 from lightcuts_core.camera import region_pixels
                 region["pixels"] = region_pixels(*self._border)
             if motion is not None:
+                # (the main export at the shutter's centre is not rendered:
+                # let go, its arrays that no step shares are freed)
+                exported = lc_scene = None
                 result = core_render_motion(motion, settings, progress=progress, cancel=self.cancel_requested,
                                             **region)
             else:

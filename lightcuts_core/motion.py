@@ -82,7 +82,7 @@ def nearest_step(times) -> int:
 
 def render_motion(motion: MotionScene, settings=None,
                   progress: Callable | None = None, cancel: Callable[[], bool] | None = None,
-                  pixels: np.ndarray | None = None):
+                  pixels: np.ndarray | None = None, give_up_scene: bool = False):
     """Render ``motion`` (MotionScene) with motion blur: each step as a
     still (render.Renderer, its own BVH and light forest; the settings the
     same but settings.motion_step = (k, K): its share of the pixel
@@ -91,31 +91,50 @@ def render_motion(motion: MotionScene, settings=None,
     tile): tile is None while a step renders (the fraction covers every
     step); after each step a render.Tile over the region whose result is the
     merge of the steps done. Cancelled: the merge of the finished steps (the
-    cancelled step's partial image when none had finished), cancelled=True."""
+    cancelled step's partial image when none had finished), cancelled=True.
+    give_up_scene (render.render's, per time): the caller gives ``motion``
+    up (the add-on's export): its steps are taken out of motion.steps
+    (left empty), each step's arrays become the read-only views of its
+    Renderer's shared blocks once they are made (SceneBlocks.give_up) and
+    the step is dropped once rendered, so that neither its private copy
+    nor, through those views, its closed blocks outlive its render; False:
+    motion is left as it is."""
     from .render import Renderer, RenderSettings, Tile
     motion.validate()
     settings = (settings or RenderSettings()).validate()
-    n = len(motion.steps)
+    steps = list(motion.steps)
+    n = len(steps)
+    width, height = steps[0].width, steps[0].height
+    # (the light forest is kept from the previous time when the lights
+    # are the same: the add-on holds lamps at the shutter's centre; known
+    # before any step is dropped)
+    same = [bool(k) and same_lights(steps[k - 1], steps[k]) for k in range(n)]
+    if give_up_scene:
+        motion.steps.clear()
     results = []
     forest = None
     t0 = time.perf_counter()
-    for k, step in enumerate(motion.steps):
+    for k in range(n):
         def step_progress(fraction, tile=None, k=k):
             if progress is not None:
                 progress((k + float(fraction)) / n, None)
-        # (the light forest is kept from the previous time when the lights
-        # are the same: the add-on holds lamps at the shutter's centre)
-        shared = forest if k and same_lights(motion.steps[k - 1], step) else None
+        shared = forest if same[k] else None
         # (its scene in shared blocks when the tiles may go to worker
         # processes, as render() makes them; none in threads, scene_block.py)
-        renderer = Renderer(step, threads=settings.threads, seed=settings.seed, forest=shared,
+        renderer = Renderer(steps[k], threads=settings.threads, seed=settings.seed, forest=shared,
                             processes=settings.processes)
-        forest = renderer.forest
+        if give_up_scene:
+            renderer._blocks.give_up(steps[k])
+            steps[k] = None      # (the Renderer holds what it renders)
         try:
             res = renderer.render(dataclasses.replace(settings, motion_step=(k, n)), progress=step_progress,
                                   cancel=cancel, pixels=pixels)
         finally:
             renderer.close()
+        # (the forest kept only for a next time that shares it; the closed
+        # Renderer, its scene's views, let go before the next is made)
+        forest = renderer.forest if k + 1 < n and same[k + 1] else None
+        del renderer
         if res.cancelled:
             if not results:
                 return res
@@ -126,11 +145,10 @@ def render_motion(motion: MotionScene, settings=None,
             # one floor for the frame (error_floor.py): the first time's pre-pass serves every time
             settings = dataclasses.replace(settings, error_floor_luminance=res.stats.error_floor_luminance)
         if progress is not None and k + 1 < n:
-            merged = merge_results(results, motion.primary if motion.primary < len(results) else 0,
-                                   motion.steps[0])
-            progress((k + 1) / n, _region_tile(step, pixels, merged, Tile))
+            merged = merge_results(results, motion.primary if motion.primary < len(results) else 0)
+            progress((k + 1) / n, _region_tile(width, height, pixels, merged, Tile))
     primary = motion.primary if motion.primary < len(results) else 0
-    merged = merge_results(results, primary, motion.steps[0])
+    merged = merge_results(results, primary)
     merged.cancelled = len(results) < n
     merged.stats.time_total = float(time.perf_counter() - t0)
     return merged
@@ -153,9 +171,9 @@ def same_lights(a: Scene, b: Scene) -> bool:
     return True
 
 
-def _region_tile(scene, pixels, result, tile_type):
+def _region_tile(width, height, pixels, result, tile_type):
     if pixels is None or not len(pixels):
-        return tile_type(0, 0, scene.width, scene.height, result)
+        return tile_type(0, 0, width, height, result)
     p = np.asarray(pixels)
     return tile_type(int(p[:, 0].min()), int(p[:, 1].min()), int(p[:, 0].max()) + 1, int(p[:, 1].max()) + 1,
                      result)

@@ -286,3 +286,56 @@ def test_light_sets_groups_and_passes_under_motion_blur(addon):
     assert np.abs(result.light_groups.sum(axis=2) - result.radiance).max() > 0   # (one group: not all light)
     warm = result.light_groups[..., 0, :]
     assert warm.max() > 0
+
+
+def test_the_motion_export_holds_no_second_copy_during_the_render(addon, monkeypatch):
+    """In worker processes, while shutter time k renders, the exported
+    steps 0..k and the main export at the shutter's centre are freed (weak
+    references to their Scenes and moved vertices dead: step k's arrays
+    are the views of its Renderer's blocks, core_render_motion gives the
+    steps up, the earlier ones dropped), the later steps alive; the image
+    is the one of a render that keeps the export (KEEP_EXPORT)."""
+    import gc
+    import weakref
+
+    from lightcuts_addon import engine
+    from lightcuts_addon.export import motion as export_motion_module
+    from lightcuts_core import motion as core_motion, shared_arrays
+    monkeypatch.setattr(shared_arrays, "SHARED_MIN_BYTES", 256)    # (the test scene is small)
+    scene = motion_scenes.build_motion_scene("object")
+    scene.lightcuts.motion_steps, scene.lightcuts.error = 4, 0.0
+    scene.lightcuts.threads, scene.lightcuts.tile_size, scene.lightcuts.use_visibility_grid = 2, 16, False
+    refs, during = {}, []
+    real_export = export_motion_module.export_motion
+
+    def export_motion(*args, **kwargs):
+        out = real_export(*args, **kwargs)
+        refs["main"] = [weakref.ref(out.main.scene), weakref.ref(out.main.scene.tri_vertices)]
+        for k, s in enumerate(out.motion.steps):
+            refs[k] = [weakref.ref(s), weakref.ref(s.tri_vertices)]
+        return out
+
+    real_render = core_motion.render_motion
+
+    def render_motion(motion, settings, progress=None, **kwargs):
+        def watched(fraction, tile=None):
+            if tile is None:
+                gc.collect()
+                during.append((max(int(np.ceil(fraction * 4 - 1e-9)) - 1, 0),    # (the time k rendering)
+                               sorted((k for k, r in refs.items() if any(x() is not None for x in r)), key=str)))
+            return progress(fraction, tile) if progress is not None else None
+        return real_render(motion, settings, progress=watched, **kwargs)
+
+    monkeypatch.setattr(export_motion_module, "export_motion", export_motion)
+    monkeypatch.setattr(core_motion, "render_motion", render_motion)
+    monkeypatch.setattr(engine, "KEEP_EXPORT", False)
+    record = render_with_lightcuts(scene)
+    assert record["stats"].workers == "2 processes" and record["stats"].motion_steps == 4
+    assert {k for k, _ in during} == {0, 1, 2, 3}
+    for k, alive in during:
+        assert alive == list(range(k + 1, 4)), (k, alive)
+    given_up = record["result"].radiance.copy()
+    monkeypatch.setattr(engine, "KEEP_EXPORT", True)
+    record = render_with_lightcuts(scene)
+    assert len(record["motion"].steps) == 4
+    np.testing.assert_array_equal(record["result"].radiance, given_up)

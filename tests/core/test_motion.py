@@ -253,3 +253,43 @@ def test_each_times_renderer_holds_shared_blocks_only_for_worker_processes(monke
     assert [p for p, _ in made] == [False, False, True, True]
     assert all(names == [] for p, names in made if not p)
     assert all(len(names) == 2 for p, names in made if p)
+
+
+@pytest.mark.parametrize("processes", [True, False])
+def test_given_up_steps_are_freed_as_they_render(monkeypatch, processes):
+    """render_motion(give_up_scene=True) (the add-on's export): the steps
+    are taken out of motion.steps; while step k renders, the Scene objects
+    of steps 0..k and their own arrays (the moved vertices, the light's
+    position) are freed (weak references dead: step k's arrays are the
+    views of its Renderer's blocks, the earlier steps dropped with their
+    closed blocks; in threads, no blocks, step k's are those rendered),
+    those of the later steps alive; the image is the one of a render that
+    keeps the steps."""
+    import gc
+    import weakref
+
+    from lightcuts_core import shared_arrays
+    monkeypatch.setattr(shared_arrays, "SHARED_MIN_BYTES", 64)    # (the tiny scene's arrays are small)
+    settings = RenderSettings(processes=processes, threads=2, visibility_grid=False, error=0.0)
+    expected = render_motion(_motion(4), settings)
+    motion = _motion(4)
+    refs = [(weakref.ref(s), weakref.ref(s.tri_vertices), weakref.ref(s.omni_position)) for s in motion.steps]
+    during = []
+
+    def progress(fraction, tile=None):
+        if tile is None:
+            gc.collect()
+            during.append((max(int(np.ceil(fraction * 4 - 1e-9)) - 1, 0),    # (the step: (k + f) / 4, 0 < f <= 1)
+                           [i for i, r in enumerate(refs) if any(x() is not None for x in r)]))
+
+    got = render_motion(motion, settings, progress=progress, give_up_scene=True)
+    assert motion.steps == []
+    assert {k for k, _ in during} == {0, 1, 2, 3}
+    for k, alive in during:
+        # (in threads there are no blocks: the Renderer renders step k's own arrays)
+        assert alive == list(range(k + 1 if processes else k, 4)), (k, alive)
+    for name in ("radiance", "alpha", "cut_size"):
+        np.testing.assert_array_equal(getattr(got, name), getattr(expected, name), err_msg=name)
+    kept = _motion(4)
+    render_motion(kept, settings)
+    assert len(kept.steps) == 4 and all(s.tri_vertices.flags.writeable for s in kept.steps)
