@@ -29,11 +29,11 @@ their own surface: the shaft could never be empty), hence no proof.
 
 Cost model (which pairs are tested): the caller (lightcuts.PointCuts.
 prove) tries a proof only for nodes whose bound is PROOF_MIN_RATIO times
-above the threshold and that a lower bound could settle. Optionally
-(MIN_PROOF_RATE > 0) a cell whose first MIN_TESTS shafts prove less than
-that fraction of the nodes (clutter: furniture, walls inside the cell) is
-tested no more (its pairs answer "not proven", always safe); off by
-default, see MIN_PROOF_RATE.
+above the threshold and that a lower bound could settle. (Stopping the
+cells whose first shafts seldom prove was tried, off, and removed: the
+pairs tested, hence the image, would depend on the order in which the
+tiles reach the cache; docs/PERFORMANCE.md.) The per-cell counts of
+shafts tested and proven are kept as statistics.
 
 The cache (CellShafts) is kept by the FullVisibility of a render set-up
 across batches, tiles and renders; threads share it under a lock. A
@@ -53,12 +53,6 @@ import numpy as np
 CELL_FRACTION = 1.0 / 32     # world cell c, of the scene diagonal
 SLAB_OF_OFFSET = 0.25        # q = offset * SLAB_OF_OFFSET
 MAX_TILT = 1e-3              # 1 - |n_axis| below this: the point gets a cell
-MIN_TESTS = 32               # shafts tested in a cell before the rate counts
-# cells proving less than this stop testing; 0 = off (the default): with
-# the rule on, which pairs are tested depends on the order in which the
-# tiles reach the cache (worker processes take tiles as they come), so two
-# renders of one scene could differ (both within the error bound)
-MIN_PROOF_RATE = 0.0
 _BITS = 11                   # per world-cell index (2048 cells per axis)
 _SUB = 1 << 14               # slabs per world cell (m < _SUB)
 
@@ -160,8 +154,8 @@ class CellShafts:
     Sorted arrays, no Python loop per pair: cell keys -> dense cell ids
     (with per-cell counts of shafts tested and proven), and pair keys
     (cell id * n_nodes + node) -> answer. ``prove`` looks pairs up, tests
-    the unknown ones of the cells still worth testing in one vectorised
-    shaft traversal and records the answers."""
+    the unknown ones in one vectorised shaft traversal and records the
+    answers."""
 
     def __init__(self, layout: CellLayout, n_nodes: int):
         self.layout = layout
@@ -207,16 +201,10 @@ class CellShafts:
             pos = np.searchsorted(self.cell_keys, ukeys)
         return self.cell_ids[pos]
 
-    def worth_testing(self, ids) -> np.ndarray:
-        """(N,) bool: the cells ids (N,) still worth a shaft (the cost
-        model of the module docstring)."""
-        t = np.take(self.tested, ids)
-        return (t < MIN_TESTS) | (np.take(self.proven, ids) >= MIN_PROOF_RATE * t)
-
     def state(self, cell_key, nodes) -> np.ndarray:
         """(E,) int8 of (surface cell, node) pairs, without testing: 1
-        proven, 0 not proven or not worth a shaft (or no cell, key -1), 2
-        unknown and worth a shaft (``prove`` would test it)."""
+        proven, 0 not proven (or no cell, key -1), 2 unknown (``prove``
+        would test it)."""
         out = np.zeros(cell_key.size, np.int8)
         sel = np.flatnonzero(cell_key >= 0)
         if sel.size == 0:
@@ -228,8 +216,7 @@ class CellShafts:
             if k.size:
                 pk = ids[k] * self.n_nodes + np.take(nodes, sel[k])
                 hit, val = sorted_lookup(self.pair_keys, self.pair_vals, pk)
-                st[k] = np.where(hit, val.astype(np.int8),
-                                 np.where(self.worth_testing(ids[k]), 2, 0).astype(np.int8))
+                st[k] = np.where(hit, val.astype(np.int8), np.int8(2))
         out[sel] = st
         return out
 
@@ -249,8 +236,6 @@ class CellShafts:
             found, answer = sorted_lookup(self.pair_keys, self.pair_vals, upk)
             new = np.flatnonzero(~found)
             u_id, u_node = np.divmod(upk[new], self.n_nodes)
-            run = self.worth_testing(u_id)
-            new, u_id, u_node = new[run], u_id[run], u_node[run]
             rev = np.empty_like(self.cell_ids)
             rev[self.cell_ids] = self.cell_keys
             u_key = rev[u_id]
