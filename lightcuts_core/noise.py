@@ -319,8 +319,9 @@ def noise_texture(p, detail, roughness, lacunarity, offset, gain, distortion, ki
     return value, np.stack([value, g, b], axis=1)
 
 
-def _setting(x):
-    """A setting as a float32 scalar, or a (P,) float32 array when it varies."""
+def node_setting(x):
+    """A node setting as a float32 scalar, or a (P,) float32 array when it
+    varies over the points (the procedural textures' one home for it)."""
     x = np.asarray(x, _F)
     if x.ndim == 0:
         return _F(x)
@@ -335,10 +336,10 @@ def tex_noise(vector, w, scale, detail, roughness, lacunarity, offset, gain, dis
     detail clamped to [0, 15], roughness to >= 0; vector and w times scale;
     the coordinates w (1D), (x, y) (2D), (x, y, z) (3D), (x, y, z, w) (4D).
     Returns (Fac (P,), Color (P, 3) or None)."""
-    scale, w, lacunarity, offset, gain, distortion = (_setting(x) for x in (scale, w, lacunarity, offset, gain,
+    scale, w, lacunarity, offset, gain, distortion = (node_setting(x) for x in (scale, w, lacunarity, offset, gain,
                                                                            distortion))
-    detail = np.clip(_setting(detail), _F(0.0), _F(MAX_DETAIL))
-    roughness = np.maximum(_setting(roughness), _F(0.0))
+    detail = np.clip(node_setting(detail), _F(0.0), _F(MAX_DETAIL))
+    roughness = np.maximum(node_setting(roughness), _F(0.0))
     vector = np.asarray(vector, _F) * _col(scale)                       # vector *= scale
     w = np.asarray(w, _F) * scale                                       # w *= scale
     n = vector.shape[0]

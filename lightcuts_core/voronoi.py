@@ -27,6 +27,7 @@ import itertools
 import numpy as np
 
 from . import hash as _hash
+from .noise import node_setting
 
 _F = np.float32
 F1, F2, SMOOTH_F1, DISTANCE_TO_EDGE, N_SPHERE_RADIUS = "F1", "F2", "SMOOTH_F1", "DISTANCE_TO_EDGE", "N_SPHERE_RADIUS"
@@ -397,15 +398,6 @@ def fractal_distance_to_edge(coord, detail, roughness, lacunarity, randomness, n
     return dist.astype(_F)
 
 
-def _setting(x):
-    x = np.asarray(x, _F)
-    if x.ndim == 0:
-        return _F(x)
-    if x.size and np.all(x == x.flat[0]):
-        return _F(x.flat[0])
-    return x
-
-
 def tex_voronoi(vector, w, scale, detail, roughness, lacunarity, smoothness, exponent, randomness, dimensions,
                 feature=F1, metric=EUCLIDEAN, normalize=False):
     """svm_node_tex_voronoi: vector (P, 3), w and the settings (P,) or
@@ -414,11 +406,11 @@ def tex_voronoi(vector, w, scale, detail, roughness, lacunarity, smoothness, exp
     w (1D), (x, y), (x, y, z), (x, y, z, w). Returns (Distance (P,), Color
     (P, 3), Position (P, 3), W (P,), Radius (P,)); the outputs a feature
     does not write are 0, as Cycles'."""
-    scale, w, lacunarity, exponent = (_setting(x) for x in (scale, w, lacunarity, exponent))
-    detail = np.clip(_setting(detail), _F(0.0), _F(MAX_DETAIL))
-    roughness = np.clip(_setting(roughness), _F(0.0), _F(1.0))
-    randomness = np.clip(_setting(randomness), _F(0.0), _F(1.0))
-    smoothness = np.clip(_setting(smoothness) / _F(2.0), _F(0.0), _F(0.5))
+    scale, w, lacunarity, exponent = (node_setting(x) for x in (scale, w, lacunarity, exponent))
+    detail = np.clip(node_setting(detail), _F(0.0), _F(MAX_DETAIL))
+    roughness = np.clip(node_setting(roughness), _F(0.0), _F(1.0))
+    randomness = np.clip(node_setting(randomness), _F(0.0), _F(1.0))
+    smoothness = np.clip(node_setting(smoothness) / _F(2.0), _F(0.0), _F(0.5))
     vector = np.asarray(vector, _F) * (scale[:, None] if np.ndim(scale) else scale)
     n = vector.shape[0]
     w = np.broadcast_to(np.asarray(w, _F) * scale, (n,))
