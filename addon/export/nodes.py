@@ -50,11 +50,14 @@ from dataclasses import dataclass
 import math
 
 import numpy as np
-from lightcuts_core import shader_nodes, surface
+from lightcuts_core import hash as _hash, shader_nodes, surface
 from lightcuts_core.textures import ImageTexture
 from lightcuts_core.texture_mapping import TextureMapping
 
 LUT_SIZE = 256  # Cycles' RAMP_TABLE_SIZE
+# Particle Info's Random of Cycles' dummy particle (index 0, what an object not
+# instanced by particles reads): hash_uint2_to_float(0, 0) = hash_uint2(0, 0) / (2^32 - 1)
+PARTICLE_RANDOM_OF_INDEX_0 = float(_hash.hash_uint(np.zeros(1, np.uint32), np.zeros(1, np.uint32))[0]) / 0xFFFFFFFF
 _LINEAR_SPACES = {"Non-Color", "Linear Rec.709", "Linear", "Raw", "Linear CIE-XYZ D65",
                   "Linear Rec.2020", "Linear FilmLight E-Gamut", "Generic Data", "Linear CIE-XYZ E"}
 _SRGB_SPACES = {"sRGB", "sRGB - Texture"}
@@ -1089,6 +1092,41 @@ class ProgramBuilder:
         return self.emit("fresnel", [self.input(node, "Blend", 'float'), self._fresnel_normal(node)],
                          {"kind": "layer_fresnel" if name == "Fresnel" else "layer_facing"}, varying=True)
 
+    # -- the Info nodes on triangles: constants, as Cycles evaluates them there
+    def _info_constant(self, sock, value=0.0):
+        return self.emit("const", [[value] if sock.type == 'VALUE' else [value] * 3])
+
+    def _n_ShaderNodeHairInfo(self, node, sock, name, feeds):
+        # Cycles svm_node_hair_info on a triangle: Is Strand = (sd->type &
+        # PRIMITIVE_CURVE) != 0 = 0, curve_thickness and curve_tangent_normal 0
+        # off curves; Intercept, Length, Random are the attributes
+        # ATTR_STD_CURVE_*, which no mesh has (svm_node_attr: 0). Hair is not
+        # rendered (unsupported.py names it): every rendered hit is a triangle
+        return self._info_constant(sock)
+
+    def _n_ShaderNodePointInfo(self, node, sock, name, feeds):
+        # Cycles svm_node_point_info on a triangle: point_position and
+        # point_radius are 0 off points; Random the absent ATTR_STD_POINT_RANDOM
+        # (0). Point clouds are not rendered (mesh.py names them)
+        return self._info_constant(sock)
+
+    def _n_ShaderNodeVolumeInfo(self, node, sock, name, feeds):
+        # Cycles VolumeInfoNode::expand: the attributes ATTR_STD_VOLUME_COLOR /
+        # DENSITY / FLAME / TEMPERATURE, which a mesh never has (not even one
+        # with generic attributes of those names: measured): 0 on a surface
+        return self._info_constant(sock)
+
+    def _n_ShaderNodeParticleInfo(self, node, sock, name, feeds):
+        # Cycles svm_node_particle_info of an object not instanced by particles:
+        # object_particle_id 0, the dummy particle ParticleSystemManager zeroes
+        # (scene/particles.cpp): every output 0 but Random =
+        # hash_uint2_to_float(index 0, 0) = hash_uint2(0, 0) / (2^32 - 1).
+        # Instances of a particle system get their particle's values in Cycles:
+        # named by unsupported.py (particle_info_instances)
+        if name == "Random":
+            return self._info_constant(sock, PARTICLE_RANDOM_OF_INDEX_0)
+        return self._info_constant(sock)
+
     def _n_ShaderNodeAmbientOcclusion(self, node, sock, name, feeds):
         # Cycles svm_node_ao (AmbientOcclusionNode::compile): Distance 0 and
         # unlinked is NODE_AO_GLOBAL_RADIUS, the integrator's AO distance
@@ -1158,8 +1196,8 @@ class ProgramBuilder:
 # so addon/bake.py does not bake them and their warning gives no bake hint
 # (Fresnel, Layer Weight, Camera Data: native here; kept for node groups)
 NOT_BAKEABLE = {'ShaderNodeLightPath', 'ShaderNodeFresnel', 'ShaderNodeLayerWeight', 'ShaderNodeAmbientOcclusion',
-                'ShaderNodeCameraData', 'ShaderNodeBevel', 'ShaderNodeWireframe', 'ShaderNodeParticleInfo',
-                'ShaderNodeHairInfo', 'ShaderNodePointInfo', 'ShaderNodeLightFalloff', 'ShaderNodeTexSky'}
+                'ShaderNodeCameraData', 'ShaderNodeBevel', 'ShaderNodeWireframe', 'ShaderNodeLightFalloff',
+                'ShaderNodeTexSky'}
 
 
 def _texture_mapping(node):

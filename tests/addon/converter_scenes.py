@@ -156,6 +156,13 @@ one variant per plane:
   colour (plane 0); its AO output (Distance 0: the World's AO distance,
   Cycles' NODE_AO_GLOBAL_RADIUS) through Math into the red channel, and an
   Inside AO (Distance 0.5) into the blue (plane 1);
+- ``info_nodes``: the Info nodes on a mesh, every output (a vector's
+  components each) weighted into the UV colour's channels: Hair Info and
+  Point Info (plane 0), Particle Info and Volume Info (plane 1), which
+  Cycles evaluates on triangles as constants (0 but Particle Info's Random
+  of its dummy particle 0; the meshes carry float attributes named
+  density, flame, temperature and a colour attribute named color, which
+  Volume Info does not read on a surface);
 - ``group``: one node group (Hue/Saturation and Math inside, a colour and
   a float input) used twice per material with different inputs, and a
   nested group.
@@ -171,7 +178,7 @@ import numpy as np
 import texture_scenes as ts
 
 # the kinds test_converters_cycles renders (and make_converter_refs.py makes)
-KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody", "tangent", "window", "noise_texture", "voronoi_texture", "wave_magic", "brick_texture", "procedural_bump", "texture_mapping", "gabor_texture", "bump_backface", "wavelength", "wireframe", "ambient_occlusion")
+KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody", "tangent", "window", "noise_texture", "voronoi_texture", "wave_magic", "brick_texture", "procedural_bump", "texture_mapping", "gabor_texture", "bump_backface", "wavelength", "wireframe", "ambient_occlusion", "info_nodes")
 BENT = ("normal_coords", "normal_node", "vector_transform", "camera_nodes", "fresnel", "backface", "tangent", "window",
         "bump_backface")   # the kinds on bent, tilted, smooth planes
 SAMPLES = 64   # Cycles samples per reference (pixel-centre sampling, suns: no noise but the AA filter's)
@@ -249,6 +256,8 @@ def _planes(scene, kind, colour_of):
         if kind in ("noise_texture", "voronoi_texture", "wave_magic", "brick_texture", "procedural_bump",
                     "texture_mapping", "gabor_texture", "wireframe") and k == 0:
             ob.data.uv_layers.remove(ob.data.uv_layers[0])     # (no UV map: nothing to bake over)
+        if kind == "info_nodes":
+            _info_attributes(ob)
         if kind == "uv_maps":
             # a second UV map, "Decals": the first rotated by 90 degrees and scaled 1.5
             uv = ob.data.uv_layers["UVMap"].uv
@@ -1222,6 +1231,39 @@ def _ambient_occlusion(nt, k):
     return _rgb(nt, _lin(nt, ao.outputs["AO"], 0.8, 0.1), 0.5, _lin(nt, inside.outputs["AO"], 0.6, 0.2))
 
 
+def _info_nodes(nt, k):
+    """Each output of the plane's two Info nodes times its weight, added to
+    the UV colour's channels in turn."""
+    u, v = _uv(nt)
+    channels = [_lin(nt, u, 0.6, 0.05), _lin(nt, v, 0.4, 0.3), 0.25]
+    kinds = (("ShaderNodeHairInfo", "ShaderNodePointInfo"), ("ShaderNodeParticleInfo", "ShaderNodeVolumeInfo"))[k]
+    terms = []
+    for kind in kinds:
+        node = nt.nodes.new(kind)
+        for out in node.outputs:
+            if not out.enabled:
+                continue
+            if out.type in ('VECTOR', 'RGBA'):
+                sep = nt.nodes.new("ShaderNodeSeparateXYZ")
+                nt.links.new(out, sep.inputs[0])
+                terms += [sep.outputs[c] for c in "XYZ"]
+            else:
+                terms.append(out)
+    for i, term in enumerate(terms):
+        c = i % 3
+        channels[c] = _math(nt, "MULTIPLY_ADD", term, 0.2 + 0.05 * (i % 4), channels[c])
+    return _rgb(nt, *channels)
+
+
+def _info_attributes(ob):
+    """Generic attributes named as the volume grids Volume Info reads."""
+    mesh = ob.data
+    n = len(mesh.vertices)
+    for name, value in (("density", 0.7), ("flame", 0.4), ("temperature", 0.9)):
+        mesh.attributes.new(name, "FLOAT", "POINT").data.foreach_set("value", [value] * n)
+    mesh.color_attributes.new("color", "FLOAT_COLOR", "POINT").data.foreach_set("color", [0.9, 0.2, 0.1, 1.0] * n)
+
+
 def _ao_walls(scene):
     """A grey wall (2 x 0.6 m) standing across each plane at y = 0.6."""
     mat, nt, bsdf = ts._node_material("AOWall")
@@ -1319,7 +1361,7 @@ CHAINS = {"hue_sat": _hue_sat, "math": _math_chain, "vector_math": _vector_math,
           "wave_magic": _wave_magic, "brick_texture": _brick_texture,
           "procedural_bump": _procedural_bump, "texture_mapping": _texture_mapping,
           "gabor_texture": _gabor_texture, "wireframe": _wireframe,
-          "ambient_occlusion": _ambient_occlusion}
+          "ambient_occlusion": _ambient_occlusion, "info_nodes": _info_nodes}
 
 
 def build_scene(kind: str):

@@ -31,15 +31,12 @@ def _convert(mat):
 # the Diffuse BSDF's Color): each must be named, with material and socket.
 UNSUPPORTED = ['ShaderNodeTexSky',
                # (named by the same path; a test each since the issue 13 audit)
-               'ShaderNodeTexEnvironment', 'ShaderNodeTexIES', 'ShaderNodeBevel',
-               'ShaderNodeHairInfo', 'ShaderNodePointInfo', 'ShaderNodeParticleInfo', 'ShaderNodeLightFalloff',
-               'ShaderNodeVolumeInfo']
+               'ShaderNodeTexEnvironment', 'ShaderNodeTexIES', 'ShaderNodeBevel', 'ShaderNodeLightFalloff']
 
 
 # Of those, the nodes whose value depends on the ray or the view, which
 # addon/bake.py does not bake: their warning must not send the user to the bake
-RAY_DEPENDENT = {'ShaderNodeAmbientOcclusion', 'ShaderNodeTexSky', 'ShaderNodeBevel', 'ShaderNodeHairInfo',
-                 'ShaderNodePointInfo', 'ShaderNodeParticleInfo', 'ShaderNodeLightFalloff'}
+RAY_DEPENDENT = {'ShaderNodeAmbientOcclusion', 'ShaderNodeTexSky', 'ShaderNodeBevel', 'ShaderNodeLightFalloff'}
 BAKE_HINT = "Render > Bake Lightcuts Procedurals bakes it"
 
 
@@ -58,6 +55,65 @@ def test_unsupported_node_is_named(addon, kind):
         assert not any(BAKE_HINT in w for w in named) and any("cannot bake it" in w for w in named), named
     else:
         assert any(BAKE_HINT in w for w in named), named
+
+
+# The Info nodes on triangles: what Cycles 5.0.1 returns on a mesh (measured
+# by rendering each output: every one 0 but Particle Info's Random, the dummy
+# particle's hash_uint2_to_float(0, 0); matched scene info_nodes)
+INFO_NODES = ['ShaderNodeHairInfo', 'ShaderNodePointInfo', 'ShaderNodeParticleInfo', 'ShaderNodeVolumeInfo']
+
+
+@pytest.mark.parametrize("kind", INFO_NODES)
+def test_info_nodes_are_cycles_constants_on_meshes(addon, kind):
+    from lightcuts_addon.export.nodes import PARTICLE_RANDOM_OF_INDEX_0, TextureTable, build_program
+    from lightcuts_core.hash import hash_uint
+    # (Cycles' util/hash.h hash_uint2(0, 0), by hand: 0xDC3C4979)
+    assert int(hash_uint(np.zeros(1, np.uint32), np.zeros(1, np.uint32))[0]) == 3695015161
+    assert abs(PARTICLE_RANDOM_OF_INDEX_0 - 3695015161 / 4294967295) < 1e-12
+    mat, nt, bsdf = _material(f"Info{kind}")
+    node = nt.nodes.new(kind)
+    outputs = [o.name for o in node.outputs if o.enabled]
+    assert len(outputs) >= 3, outputs
+    for out_name in outputs:
+        nt.links.new(node.outputs[out_name], bsdf.inputs["Color"])
+        program = build_program(mat, TextureTable())[0]
+        consts = [op for op in program.ops if op.kind == "const"]
+        want = PARTICLE_RANDOM_OF_INDEX_0 if (kind, out_name) == ('ShaderNodeParticleInfo', "Random") else 0.0
+        assert consts and all(np.allclose(op.args[0], want) for op in consts), (out_name, program.ops)
+        assert _convert(mat)[1] == [], out_name
+
+
+def test_particle_info_on_particle_instances_is_named(addon):
+    """An object instanced by a particle system, whose material reads
+    Particle Info (Cycles: its particle's values), is named with its
+    material and particle system; the same material on a plain object is
+    not."""
+    from lightcuts_addon.export.unsupported import unsupported_settings
+    mat, nt, bsdf = _material("PerParticle")
+    nt.links.new(nt.nodes.new('ShaderNodeParticleInfo').outputs["Age"], bsdf.inputs["Color"])
+    scene = bpy.context.scene
+    pebble = bpy.data.objects.new("Pebble", bpy.data.meshes.new("Pebble"))
+    pebble.data.from_pydata([(0, 0, 0), (0.1, 0, 0), (0, 0.1, 0)], [], [(0, 1, 2)])
+    pebble.data.materials.append(mat)
+    emitter = bpy.data.objects.new("Emitter", bpy.data.meshes.new("Emitter"))
+    emitter.data.from_pydata([(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)], [], [(0, 1, 2, 3)])
+    for ob in (pebble, emitter):
+        scene.collection.objects.link(ob)
+    try:
+        depsgraph = bpy.context.evaluated_depsgraph_get()
+        assert not any("Particle Info" in w for w in unsupported_settings(depsgraph))
+        emitter.modifiers.new("Scatter", 'PARTICLE_SYSTEM')
+        part = emitter.particle_systems[0].settings
+        part.count, part.frame_start, part.frame_end = 20, 1, 1
+        part.render_type, part.instance_object = 'OBJECT', pebble
+        depsgraph = bpy.context.evaluated_depsgraph_get()
+        depsgraph.update()
+        warnings = [w for w in unsupported_settings(depsgraph) if "Particle Info" in w]
+        assert len(warnings) == 1, warnings
+        assert "'Pebble'" in warnings[0] and "'PerParticle'" in warnings[0] and "Scatter" in warnings[0], warnings
+    finally:
+        for ob in (pebble, emitter):
+            bpy.data.objects.remove(ob)
 
 
 def test_wireframe_is_native_and_its_pixel_size_named(addon):
