@@ -13,6 +13,7 @@ from typing import Callable
 import numpy as np
 
 from .camera import camera_samples, filter_weights, generate_rays, samples_per_pixel, thin_lens_rays
+from .ray_differentials import camera_differentials, needs_differentials
 from .cancel import Cancelled
 from .lightforest import LightForest
 from .raytrace import Tracer, corner_indices, default_threads
@@ -516,14 +517,15 @@ def pixel_footprint(scene: Scene, t: np.ndarray, direction: np.ndarray, geo_norm
 
 
 def surface_points(scene: Scene, tri_normal_geo: np.ndarray, origin, direction, hits,
-                   alpha_floor: np.ndarray | None = None, path=None, occluder=None) -> tuple:
+                   alpha_floor: np.ndarray | None = None, path=None, occluder=None, dP=None) -> tuple:
     """ShadingPoints for the rays that hit, their materials evaluated at the
     hits (surface.evaluate_surface). alpha_floor (R,) or None: the rays'
     glossy-lobe alpha floor (Filter Glossy, specular.py). path: the rays'
     path_state.PathState (R rows) or None (camera rays: Light Path's
     Ray Length then the hit's t). occluder: an ambient_occlusion.Occluder
-    for the Ambient Occlusion node's rays (None: AO 1). Returns (hit index
-    (P,), points, SurfaceSample of the hits)."""
+    for the Ambient Occlusion node's rays (None: AO 1). dP (R,) or None: the
+    rays' compact differential of position at their hits (ray_differentials.py).
+    Returns (hit index (P,), points, SurfaceSample of the hits)."""
     hit = np.flatnonzero(hits.tri >= 0)
     tri = hits.tri[hit]
     d = direction[hit]
@@ -539,7 +541,8 @@ def surface_points(scene: Scene, tri_normal_geo: np.ndarray, origin, direction, 
         geo_normal=geo_n, footprint=pixel_footprint(scene, hits.t[hit], d, geo_n),
         alpha_floor=None if alpha_floor is None else np.asarray(alpha_floor)[hit],
         path=(path_state.PathState.camera(hit.size, np.asarray(hits.t, np.float32)[hit]) if path is None
-              else path.take(hit))), occluder=occluder)
+              else path.take(hit)),
+        dP=None if dP is None else np.asarray(dP, np.float32)[hit]), occluder=occluder)
     smooth_n = shading_n
     mapped = surface.normal is not smooth_n and bool(np.any(surface.normal != smooth_n))
     shading_n = surface.normal
@@ -947,8 +950,10 @@ class Renderer:
             valid = direction.any(axis=1) if scene.camera_type == "PANO" else None
             # (the glossy rays' random numbers per pixel and sample: a region's are the frame's)
             key = ((ys * w + xs)[:, None] * spp + np.arange(spp)).reshape(-1)
+            # (Cycles' ray differentials of the camera rays, for a Wireframe's Pixel Size)
+            differentials = camera_differentials(scene, px, py) if needs_differentials(scene) else None
             part = trace_camera_paths(scene, self.tracer, self.tri_normal_geo, origin, direction,
-                                      surface_points, limits, self.offset_scale, valid, key)
+                                      surface_points, limits, self.offset_scale, valid, key, differentials)
             if settings.vpl_compensation and scene.n_vpl and scene.vpl_clamp > 0:
                 # the clamp's removed light, gathered back (clamp_compensation.py)
                 part = compensate(part, scene, self.tracer, self.tri_normal_geo, surface_points,

@@ -41,6 +41,7 @@ import math
 import numpy as np
 
 from . import ambient_occlusion as _ao
+from . import ray_differentials as _ray_differentials
 from . import blackbody as _blackbody
 from . import brick as _brick
 from . import gabor as _gabor
@@ -132,8 +133,11 @@ class Context:
 
     def __init__(self, n, position, normal, geo_normal, incoming, footprint, attribute_fn,
                  gradient_fn=None, textures=(), camera_to_world=None, window_fn=None, path=None,
-                 triangles_fn=None):
+                 triangles_fn=None, dP=None):
         self.n = int(n)
+        # (P,) Cycles' compact ray differential of position at each point
+        # (sd->dP, metres: ray_differentials.py), or None (no camera ray)
+        self.dP = dP
         # path_state.PathState of the rays that reached the points (Light
         # Path); None: camera rays of unknown length
         self.path = path_state.PathState.camera(self.n) if path is None else path
@@ -170,7 +174,7 @@ class Context:
         """The same points moved by ``offset (P,3)`` along their surface."""
         ctx = Context(self.n, self.position + offset, self.normal, self.geo_normal, self.incoming,
                       self.footprint, self._attribute_fn, self._gradient_fn, self.textures, self.camera_to_world,
-                      self.window_fn, self.path, self.triangles_fn)
+                      self.window_fn, self.path, self.triangles_fn, self.dP)
         ctx.offset = offset if self.offset is None else self.offset + offset
         ctx.occluder = self.occluder
         return ctx
@@ -1591,17 +1595,25 @@ def _tex_gabor(ctx, args, p):
 
 @_op("wireframe", 1)
 def _wireframe(ctx, args, p):
-    """Wireframe (svm/wireframe.h, world-space Size): args size. 1 where
-    the point is within Size / 2 of an edge of its triangle, else 0: with
-    corners C_i, for each edge e = C_i - C_{i-1} and d = P - C_i, Cycles'
-    test |e x d|^2 < |e|^2 (Size / 2)^2 (|e x d| / |e| the distance to the
-    edge's line), in float32. 0 without triangles (no mesh hit)."""
+    """Wireframe (svm/wireframe.h): args size; params pixel_size (bool). 1
+    where the point is within Size / 2 of an edge of its triangle, else 0:
+    with corners C_i, for each edge e = C_i - C_{i-1} and d = P - C_i,
+    Cycles' test |e x d|^2 < |e|^2 (w Size / 2)^2 (|e x d| / |e| the
+    distance to the edge's line), in float32; w = 1 (world units) or, with
+    Pixel Size, the pixel's width at the hit from the ray's differential
+    (ray_differentials.pixel_width of ctx.dP; 0 where the ray has none).
+    0 without triangles (no mesh hit)."""
     n = ctx.n
     tris = None if ctx.triangles_fn is None else ctx.triangles_fn()
     if tris is None:
         return np.zeros(n, np.float32),
     co = np.asarray(tris, np.float32)
-    half = (_F32(0.5) * _f(args[0], n)).astype(np.float32)
+    size = _f(args[0], n)
+    if p.get("pixel_size"):
+        width = (np.zeros(n, np.float32) if ctx.dP is None else
+                 _ray_differentials.pixel_width(ctx.dP, ctx.geo_normal, ctx.incoming))
+        size = (width * size).astype(np.float32)                          # pixelwidth * size
+    half = (_F32(0.5) * size).astype(np.float32)
     width2 = half * half                                                  # (Size / 2)^2
     pos = np.asarray(ctx.position, np.float32)
     wire = np.zeros(n, bool)

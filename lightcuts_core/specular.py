@@ -378,7 +378,8 @@ def _concat_points(parts: list) -> ShadingPoints:
 
 def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface_points,
                        limits: PathLimits | None = None, offset: float = 0.0,
-                       valid: np.ndarray | None = None, sample_key: np.ndarray | None = None) -> CameraPaths:
+                       valid: np.ndarray | None = None, sample_key: np.ndarray | None = None,
+                       differentials: tuple | None = None) -> CameraPaths:
     """Trace S camera rays (origin, direction (S,3) float32, one per sample)
     and their specular continuations as a wavefront (module docstring).
     surface_points: render.surface_points (hits -> ShadingPoints and the
@@ -388,7 +389,11 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
     and, as Cycles 5.0.1 leaves them, measured, alpha 1 with the film
     transparent or not: a panoramic camera's pixels outside its image circle).
     sample_key (S,) int64: each sample's key for the glossy rays' random
-    numbers (None: its index; render.py: pixel x spp + sample)."""
+    numbers (None: its index; render.py: pixel x spp + sample).
+    differentials: (dP_0 (S,), dD (S,)) the camera rays' compact ray
+    differentials (ray_differentials.camera_differentials) or None: each
+    hit then gets dP = dP_0 + dD * (the path's length from the camera), as
+    Cycles carries them along specular and transparent continuations."""
     limits = (limits or PathLimits()).validate()
     # (the Ambient Occlusion node's rays at every hit: ambient_occlusion.py)
     occluder = Occluder(tracer, max(float(offset), 1e-6))
@@ -434,6 +439,12 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
         origin, direction = origin[sample], direction[sample]
     org, tmax = camera_clip(scene, origin, direction)
     dirn = np.ascontiguousarray(direction, np.float32)
+    # each ray's distance from the camera to its origin (the near clip's
+    # offset first: Cycles' ray->dP += nearclip ray->dD), for the hits' dP
+    travelled = None
+    if differentials is not None:
+        dp0, dd = (np.asarray(a, np.float64)[sample] for a in differentials)
+        travelled = np.linalg.norm(org.astype(np.float64) - np.asarray(origin, np.float64), axis=1)
     point_parts, sample_parts, primary_parts = [], [], []
     rays = 0
 
@@ -507,12 +518,14 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
         state = path_state.PathState(ray_flags, bounces.astype(np.int32), np.zeros(ray_flags.size, np.int32),
                                      glossy.astype(np.int32), transmission.astype(np.int32),
                                      transparent.astype(np.int32), np.asarray(hits.t, np.float32))
+        # (differential_transfer_compact: dP = dP_0 + dD (travelled + t))
+        ray_dp = None if travelled is None else dp0 + dd * (travelled + np.where(np.isfinite(hits.t), hits.t, 0.0))
         if floor.any():
             hit, points, surf = surface_points(scene, tri_normal_geo, org, dirn, hits, alpha_floor=floor,
-                                               path=state, occluder=occluder)
+                                               path=state, occluder=occluder, dP=ray_dp)
         else:
             hit, points, surf = surface_points(scene, tri_normal_geo, org, dirn, hits, path=state,
-                                               occluder=occluder)
+                                               occluder=occluder, dP=ray_dp)
         if camera:
             first = (sample[hit], hits.tri[hit], points)
         if hit.size == 0:
@@ -576,6 +589,9 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
         new_flags = path_state.continued_flags(ray_flags[hit][rows], new_flags)
         keep = luminance(new_beta) > MIN_THROUGHPUT
         sample = hs[rows][keep]
+        if travelled is not None:   # (a continued ray starts at its hit: keeps dD, from the hit's dP)
+            travelled = (travelled + hits.t)[hit][rows][keep]
+            dp0, dd = dp0[hit][rows][keep], dd[hit][rows][keep]
         beta = new_beta[keep]
         org = np.ascontiguousarray(new_org[keep], np.float32)
         dirn = np.ascontiguousarray(new_dir[keep], np.float32)

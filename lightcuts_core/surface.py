@@ -121,6 +121,10 @@ class SurfaceHit:
     # path_state.PathState (P rows) of the rays that reached the hits (Light
     # Path); None: camera rays of unknown length
     path: object | None = None
+    # (P,) float32 or None: Cycles' compact ray differential of position at
+    # the hits (sd->dP, metres; ray_differentials.py), for the Wireframe's
+    # Pixel Size; None: rays without a camera behind them
+    dP: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.tri.shape[0])
@@ -586,6 +590,7 @@ def _context(scene, hit: SurfaceHit, rows: np.ndarray, occluder=None) -> "shader
         footprint, attribute, gradient, scene.textures, cycles_camera_to_world(scene),
         lambda position: camera.world_to_window(scene, position),
         path=None if hit.path is None else hit.path.take(rows),
-        triangles_fn=lambda: np.take(scene.tri_vertices, tri, axis=0))    # (P,3,3) (the Wireframe's)
+        triangles_fn=lambda: np.take(scene.tri_vertices, tri, axis=0),    # (P,3,3) (the Wireframe's)
+        dP=None if hit.dP is None else np.asarray(hit.dP, np.float32)[rows])
     ctx.occluder = occluder
     return ctx

@@ -276,6 +276,7 @@ class ProgramBuilder:
         self.varying: set = set()     # registers that differ per point
         self.deps: dict = {}          # register -> set of op indices it depends on
         self.shared: dict = {}        # (path, node) -> the first register of a multi-output texture's op
+        self.pixel_wires: list = []   # (node name, op index) of the Wireframes with Pixel Size
 
     # -- emitting --------------------------------------------------------------
     def emit(self, kind, args, params=None, n_out=None, varying=False) -> int:
@@ -817,12 +818,16 @@ class ProgramBuilder:
         return reg + {"Value": 0, "Phase": 1, "Intensity": 2}[name]
 
     def _n_ShaderNodeWireframe(self, node, sock, name, feeds):
-        # Cycles svm_node_wireframe (world-space Size): the edges of the hit's
-        # triangle (Blender's tessellation, as Cycles'). Pixel Size needs the
-        # hit's ray differentials (dP), which the engine does not carry: named
+        # Cycles svm_node_wireframe: the edges of the hit's triangle (Blender's
+        # tessellation, as Cycles'); Size in world units or, with Pixel Size,
+        # in pixels: the camera path's ray differential at the hit
+        # (lightcuts_core/ray_differentials.py; where no camera ray reaches
+        # the surface: named by build_program, _pixel_size_problems)
+        reg = self.emit("wireframe", [self._enabled_input(node, "Size", 0.01)],
+                        {"pixel_size": True} if node.use_pixel_size else {}, varying=True)
         if node.use_pixel_size:
-            return self._unsupported(node, feeds, "with 'Pixel Size'", sock=sock)
-        return self.emit("wireframe", [self._enabled_input(node, "Size", 0.01)], varying=True)
+            self.pixel_wires.append((node.name, len(self.ops) - 1))
+        return reg
 
     def _once(self, node, build) -> int:
         """The first output register of node's op, emitted by build() once
@@ -1244,6 +1249,46 @@ def bake_sources(material) -> list:
     return [(n, s) for n, s in builder.bake_sources if s.type != 'SHADER']
 
 
+# The arguments of ops that change what a shadow ray through the surface or
+# the light it emits sees (op kind -> argument indices; None: every one):
+# Mix Shader's factor, Transparent, Emission, Principled's Alpha,
+# Transmission and Emission, glass
+_SEEN_WITHOUT_CAMERA = {"mix_shader": (0,), "transparent": None, "emission": None, "principled": (4, 8, 9, 10),
+                        "dielectric": None}
+
+
+def _pixel_size_problems(builder) -> list:
+    """A Wireframe with Pixel Size has Cycles' width wherever a camera path
+    reaches the surface (camera hits, specular and transparent
+    continuations: lightcuts_core/ray_differentials.py); its width is 0
+    where no camera ray does. Named when the wire's value reaches what a
+    shadow ray through the surface or its emission sees, or with indirect
+    light on (the surfaces that place VPLs)."""
+    if not builder.pixel_wires:
+        return []
+    try:
+        import bpy
+        settings = getattr(bpy.context.scene, "lightcuts", None) if bpy.context.scene else None
+        indirect = bool(getattr(settings, "use_indirect", False))
+    except ImportError:   # (outside Blender)
+        indirect = False
+    problems = []
+    for name, index in builder.pixel_wires:
+        reached = any(isinstance(a, int) and index in builder.deps.get(a, ())
+                      for op in builder.ops if op.kind in _SEEN_WITHOUT_CAMERA
+                      for k, a in enumerate(op.args)
+                      if _SEEN_WITHOUT_CAMERA[op.kind] is None or k in _SEEN_WITHOUT_CAMERA[op.kind])
+        places = ([] if not reached else ["shadow rays through the surface and the light it emits (Cycles: "
+                                          "the shading point's width, and 0 at a light sample)"]) + \
+                 ([] if not indirect else ["the surfaces that place VPLs (Cycles: the width along the camera "
+                                           "path's diffuse bounce)"])
+        if places:
+            problems.append(f"Pixel Size of {name}: the wire's width is Cycles' (the camera ray's differential) at "
+                            "camera hits and along specular and transparent paths, and 0 (no wire) in "
+                            + "; ".join(places))
+    return problems
+
+
 def build_program(material, textures: TextureTable):
     """(Program or None, problems) of ``material``'s node tree: None when
     there is no Material Output or nothing is linked to its Surface input
@@ -1301,6 +1346,7 @@ def build_program(material, textures: TextureTable):
     if len(dists) > 1:
         builder.problems.append(f"glossy closures of distributions {', '.join(sorted(dists))} are rendered as one "
                                 "lobe of the distribution of their largest weight")
+    builder.problems += _pixel_size_problems(builder)
     program = shader_nodes.Program(builder.ops, builder.n, surface, sorted(builder.attributes),
                                    sorted(builder.texture_ids))
     program.check()

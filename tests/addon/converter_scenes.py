@@ -156,6 +156,10 @@ one variant per plane:
   colour (plane 0); its AO output (Distance 0: the World's AO distance,
   Cycles' NODE_AO_GLOBAL_RADIUS) through Math into the red channel, and an
   Inside AO (Distance 0.5) into the blue (plane 1);
+- ``wireframe_pixel``: the Wireframe node with Pixel Size (Cycles' ray
+  differentials: the wire's width in pixels wherever it is seen) on planes
+  of 6 x 6 quads: Size 1.5 px mixing two colours (plane 0), 3 px darkening
+  the UV colour (plane 1);
 - ``info_nodes``: the Info nodes on a mesh, every output (a vector's
   components each) weighted into the UV colour's channels: Hair Info and
   Point Info (plane 0), Particle Info and Volume Info (plane 1), which
@@ -178,7 +182,7 @@ import numpy as np
 import texture_scenes as ts
 
 # the kinds test_converters_cycles renders (and make_converter_refs.py makes)
-KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody", "tangent", "window", "noise_texture", "voronoi_texture", "wave_magic", "brick_texture", "procedural_bump", "texture_mapping", "gabor_texture", "bump_backface", "wavelength", "wireframe", "ambient_occlusion", "info_nodes")
+KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody", "tangent", "window", "noise_texture", "voronoi_texture", "wave_magic", "brick_texture", "procedural_bump", "texture_mapping", "gabor_texture", "bump_backface", "wavelength", "wireframe", "ambient_occlusion", "info_nodes", "wireframe_pixel")
 BENT = ("normal_coords", "normal_node", "vector_transform", "camera_nodes", "fresnel", "backface", "tangent", "window",
         "bump_backface")   # the kinds on bent, tilted, smooth planes
 SAMPLES = 64   # Cycles samples per reference (pixel-centre sampling, suns: no noise but the AA filter's)
@@ -237,7 +241,8 @@ def _planes(scene, kind, colour_of):
         colour = colour_of(nt, k)
         colour, target = colour if isinstance(colour, tuple) else (colour, bsdf.inputs["Color"])
         nt.links.new(colour, target)
-        ob = ts._grid(f"Plane{k}", *((12, 12) if kind in BENT else (1, 1)), 2.4, 4.0)
+        ob = ts._grid(f"Plane{k}", *((12, 12) if kind in BENT else (6, 6) if kind == "wireframe_pixel" else (1, 1)),
+                      2.4, 4.0)
         ob.location = (x, 0.0, 0.0)
         ob.data.materials.append(mat)
         if kind in BENT:
@@ -1165,6 +1170,15 @@ def _wireframe(nt, k):
     return _mix_node(nt, "RGBA", "MIX", wire.outputs["Fac"], _uv_colour(nt), (0.05, 0.05, 0.05, 1.0))
 
 
+def _wireframe_pixel(nt, k):
+    wire = nt.nodes.new("ShaderNodeWireframe")
+    wire.use_pixel_size = True
+    wire.inputs["Size"].default_value = (1.5, 3.0)[k]
+    if k == 0:
+        return _mix_node(nt, "RGBA", "MIX", wire.outputs["Fac"], (0.8, 0.5, 0.2, 1.0), (0.1, 0.2, 0.6, 1.0))
+    return _mix_node(nt, "RGBA", "MIX", wire.outputs["Fac"], _uv_colour(nt), (0.05, 0.05, 0.05, 1.0))
+
+
 def _procedural_bump(nt, k):
     """(the Bump's Normal into the Diffuse BSDF's Normal; the colour a grey)."""
     bsdf = next(n for n in nt.nodes if n.bl_idname == "ShaderNodeBsdfDiffuse")
@@ -1361,7 +1375,8 @@ CHAINS = {"hue_sat": _hue_sat, "math": _math_chain, "vector_math": _vector_math,
           "wave_magic": _wave_magic, "brick_texture": _brick_texture,
           "procedural_bump": _procedural_bump, "texture_mapping": _texture_mapping,
           "gabor_texture": _gabor_texture, "wireframe": _wireframe,
-          "ambient_occlusion": _ambient_occlusion, "info_nodes": _info_nodes}
+          "ambient_occlusion": _ambient_occlusion, "info_nodes": _info_nodes,
+          "wireframe_pixel": _wireframe_pixel}
 
 
 def build_scene(kind: str):

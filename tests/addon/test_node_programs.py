@@ -116,23 +116,43 @@ def test_particle_info_on_particle_instances_is_named(addon):
             bpy.data.objects.remove(ob)
 
 
-def test_wireframe_is_native_and_its_pixel_size_named(addon):
-    """The Wireframe node in world units is one wireframe op (its Size);
-    with Pixel Size (a width in pixels, from the ray differentials the
-    engine does not carry) it is named."""
+def test_wireframe_is_native_and_its_pixel_size_named_where_no_camera_ray_reaches(addon):
+    """The Wireframe node is one wireframe op (its Size), in world units or
+    with Pixel Size (the camera path's ray differential at the hit:
+    lightcuts_core/ray_differentials.py). Its width is 0 where no camera
+    ray reaches the surface: named when the wire decides what a shadow ray
+    through it sees (a Mix Shader's factor with a Transparent BSDF) or with
+    indirect light on (the surfaces that place VPLs); not when it only
+    colours a BSDF."""
     mat, nt, bsdf = _material("Wires")
     wire = nt.nodes.new('ShaderNodeWireframe')
     wire.inputs["Size"].default_value = 0.05
     nt.links.new(wire.outputs["Fac"], bsdf.inputs["Color"])
     from lightcuts_addon.export.nodes import TextureTable, build_program
     ops = [op for op in build_program(mat, TextureTable())[0].ops if op.kind == "wireframe"]
-    assert len(ops) == 1 and np.allclose(ops[0].args[0], [0.05])
+    assert len(ops) == 1 and np.allclose(ops[0].args[0], [0.05]) and not ops[0].params.get("pixel_size")
     assert _convert(mat)[1] == []
     wire.use_pixel_size = True
+    ops = [op for op in build_program(mat, TextureTable())[0].ops if op.kind == "wireframe"]
+    assert len(ops) == 1 and ops[0].params.get("pixel_size") is True
+    assert _convert(mat)[1] == []          # (a colour: only the camera paths' points read it)
+    scene = bpy.context.scene
+    scene.lightcuts.use_indirect = True
+    try:
+        warnings = _convert(mat)[1]
+    finally:
+        scene.lightcuts.use_indirect = False
+    assert any(wire.name in w and "Pixel Size" in w and "VPLs" in w for w in warnings), warnings
+    # the wire as a Mix Shader's factor over a Transparent BSDF: shadow rays see it
+    out = next(n for n in nt.nodes if n.bl_idname == 'ShaderNodeOutputMaterial')
+    mix = nt.nodes.new('ShaderNodeMixShader')
+    nt.links.new(wire.outputs["Fac"], mix.inputs[0])
+    nt.links.new(nt.nodes.new('ShaderNodeBsdfTransparent').outputs[0], mix.inputs[1])
+    nt.links.new(bsdf.outputs[0], mix.inputs[2])
+    nt.links.new(mix.outputs[0], out.inputs["Surface"])
     warnings = _convert(mat)[1]
-    assert any(f"'{mat.name}'" in w and wire.name in w and "Pixel Size" in w for w in warnings), warnings
-    # addon/bake.py does not bake a Wireframe: no bake hint
-    assert not any(BAKE_HINT in w for w in warnings) and any("cannot bake it" in w for w in warnings), warnings
+    assert any(wire.name in w and "Pixel Size" in w and "shadow rays" in w and "VPLs" not in w
+               for w in warnings), warnings
 
 
 def test_unsupported_node_settings_are_named(addon):
