@@ -42,6 +42,7 @@ import numpy as np
 
 from . import ambient_occlusion as _ao
 from . import ray_differentials as _ray_differentials
+from . import environment_texture as _environment
 from . import blackbody as _blackbody
 from . import brick as _brick
 from . import gabor as _gabor
@@ -1514,6 +1515,17 @@ def _tex_image(ctx, args, p):
         rgba = _udim_lookup(ctx.textures, p["tiles"], uv, footprint, interpolation, extension)
     else:
         rgba = _textures.lookup(tex, uv, footprint, interpolation, extension)
+    return np.ascontiguousarray(rgba[:, :3]), np.ascontiguousarray(rgba[:, 3])
+
+
+@_op("tex_environment", 2)
+def _tex_environment(ctx, args, p):
+    """Environment Texture on a surface (svm_node_tex_environment,
+    lightcuts_core.environment_texture): params texture, projection
+    EQUIRECTANGULAR | MIRROR_BALL, interpolation; args vector (a direction,
+    normalised there). Outputs Color (P,3), Alpha (P,)."""
+    rgba = _environment.tex_environment(ctx.textures[p["texture"]], _v(args[0], ctx.n),
+                                        p.get("projection", "EQUIRECTANGULAR"), p.get("interpolation", "Linear"))
     return np.ascontiguousarray(rgba[:, :3]), np.ascontiguousarray(rgba[:, 3])
 
 

@@ -18,7 +18,9 @@ nodes (vectorised in the core, Cycles' semantics):
   their files or packed data, TextureTable.tiles), Checker, Gradient,
   White Noise, Noise (lightcuts_core.noise: every dimension and type),
   Voronoi (lightcuts_core.voronoi: every feature, metric and dimension),
-  Wave, Magic, Brick;
+  Wave, Magic, Brick, Environment (equirectangular and mirror ball of the
+  Vector's direction; unlinked: the hit's position,
+  lightcuts_core.environment_texture);
 - converters and colour: Mapping, Math, Vector Math, Mix (float, vector,
   colour with every blend mode), Color Ramp, RGB Curves, Float Curve, Vector Curves,
   Separate/Combine XYZ and Color (RGB, HSV, HSL), RGB to BW, Invert, Hue/Saturation/Value,
@@ -682,6 +684,42 @@ class ProgramBuilder:
         reg = self.emit("tex_image", [vec], params, varying=True)
         return reg if name == "Color" else reg + 1
 
+    def _n_ShaderNodeTexEnvironment(self, node, sock, name, feeds):
+        # Cycles svm_node_tex_environment (lightcuts_core.environment_texture):
+        # the Vector a direction (unlinked: the hit's world position,
+        # SocketType::LINK_POSITION), then the node's own TexMapping
+        image = node.image
+        if image is None:
+            self.problems.append(f"Environment Texture '{node.name}' has no image; rendered black")
+            return self.emit("const", [[0.0, 0.0, 0.0]]) if name == "Color" else self.emit("const", [[1.0]])
+        idx = self.textures.index(image)
+        if idx is None:
+            return self.emit("const", [[0.0, 0.0, 0.0]]) if name == "Color" else self.emit("const", [[1.0]])
+        interp = node.interpolation
+        if interp not in ("Linear", "Closest"):
+            self.problems.append(f"interpolation '{interp}' of {node.name} is rendered as Linear")
+            interp = "Linear"
+        self.texture_ids.add(idx)
+        reg = self._once(node, lambda: self.emit(
+            "tex_environment", [self._vector_or_position(node)],
+            {"texture": idx, "projection": node.projection, "interpolation": interp}, varying=True))
+        return reg if name == "Color" else reg + 1
+
+    def _vector_or_position(self, node):
+        """A texture's Vector input whose default is the hit's position
+        (Cycles' LINK_POSITION), then the node's own TexMapping."""
+        sock = node.inputs.get("Vector")
+        if self.linked(sock) or (sock is not None and
+                                 _source(sock, self.path).default.as_pointer() != sock.as_pointer()):
+            vector = self.input(node, "Vector", 'vector')
+        else:
+            vector = self.emit("geometry", [], {"which": "position"}, varying=True)
+        mapping = _texture_mapping(node)
+        if mapping is None or mapping.skip():
+            return vector
+        return self.emit("tex_mapping", [vector], {"matrix": [float(x) for x in mapping.matrix().ravel()],
+                                                   "normalize": mapping.type == "NORMAL"})
+
     def _coordinate_source(self, sock):
         """The attribute name a texture's coordinates derive from (for the mip
         level's scale), following Mapping / reroutes; 'uv:' when unlinked."""
@@ -1201,8 +1239,7 @@ class ProgramBuilder:
 # so addon/bake.py does not bake them and their warning gives no bake hint
 # (Fresnel, Layer Weight, Camera Data: native here; kept for node groups)
 NOT_BAKEABLE = {'ShaderNodeLightPath', 'ShaderNodeFresnel', 'ShaderNodeLayerWeight', 'ShaderNodeAmbientOcclusion',
-                'ShaderNodeCameraData', 'ShaderNodeBevel', 'ShaderNodeWireframe', 'ShaderNodeLightFalloff',
-                'ShaderNodeTexSky'}
+                'ShaderNodeCameraData', 'ShaderNodeBevel', 'ShaderNodeWireframe', 'ShaderNodeLightFalloff'}
 
 
 def _texture_mapping(node):

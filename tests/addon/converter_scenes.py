@@ -167,6 +167,13 @@ one variant per plane:
   of its dummy particle 0; the meshes carry float attributes named
   density, flame, temperature and a colour attribute named color, which
   Volume Info does not read on a surface);
+- ``environment_texture``: the Environment Texture on a surface
+  (lightcuts_core.environment_texture). Plane 0: equirectangular, its
+  Vector unlinked (Cycles' default: the hit's world position) moved by the
+  node's own TexMapping (Point, translation (0, 0, -0.8): directions below
+  the horizon), an 8-bit sRGB image, Linear; plane 1: Mirror Ball of the
+  Texture Coordinate's Reflection (view-dependent), a float Non-Color
+  image, Closest;
 - ``group``: one node group (Hue/Saturation and Math inside, a colour and
   a float input) used twice per material with different inputs, and a
   nested group.
@@ -182,7 +189,7 @@ import numpy as np
 import texture_scenes as ts
 
 # the kinds test_converters_cycles renders (and make_converter_refs.py makes)
-KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody", "tangent", "window", "noise_texture", "voronoi_texture", "wave_magic", "brick_texture", "procedural_bump", "texture_mapping", "gabor_texture", "bump_backface", "wavelength", "wireframe", "ambient_occlusion", "info_nodes", "wireframe_pixel")
+KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody", "tangent", "window", "noise_texture", "voronoi_texture", "wave_magic", "brick_texture", "procedural_bump", "texture_mapping", "gabor_texture", "bump_backface", "wavelength", "wireframe", "ambient_occlusion", "info_nodes", "wireframe_pixel", "environment_texture")
 BENT = ("normal_coords", "normal_node", "vector_transform", "camera_nodes", "fresnel", "backface", "tangent", "window",
         "bump_backface")   # the kinds on bent, tilted, smooth planes
 SAMPLES = 64   # Cycles samples per reference (pixel-centre sampling, suns: no noise but the AA filter's)
@@ -1289,6 +1296,32 @@ def _ao_walls(scene):
         ob.data.materials.append(mat)
 
 
+def _environment_image(name, float_file, colorspace):
+    """A smooth 64 x 32 image, different along u and v (both directions
+    readable in the render)."""
+    u, v = np.meshgrid(np.linspace(0.0, 1.0, 64), np.linspace(0.0, 1.0, 32))
+    px = np.ones((32, 64, 4), np.float32)
+    px[..., 0] = 0.5 + 0.4 * np.sin(2 * np.pi * u)
+    px[..., 1] = 0.5 + 0.35 * np.cos(np.pi * v)
+    px[..., 2] = 0.15 + 0.7 * u * v
+    return ts.file_image(name, px, float_file, colorspace)
+
+
+def _environment_texture(nt, k):
+    env = nt.nodes.new("ShaderNodeTexEnvironment")
+    if k == 0:
+        env.image = _environment_image("EnvSRGB", False, "sRGB")
+        env.interpolation = "Linear"
+        _set_mapping(env, "POINT", (0.0, 0.0, -0.8))
+        return env.outputs["Color"]
+    env.image = _environment_image("EnvLinear", True, "Non-Color")
+    env.interpolation = "Closest"
+    env.projection = "MIRROR_BALL"
+    coords = nt.nodes.new("ShaderNodeTexCoord")
+    nt.links.new(coords.outputs["Reflection"], env.inputs["Vector"])
+    return env.outputs["Color"]
+
+
 def _inner_group():
     """A group: Colour out = Hue/Saturation(Colour in, Saturation = 0.5 + Amount)."""
     group = bpy.data.node_groups.get("LC Inner")
@@ -1376,7 +1409,7 @@ CHAINS = {"hue_sat": _hue_sat, "math": _math_chain, "vector_math": _vector_math,
           "procedural_bump": _procedural_bump, "texture_mapping": _texture_mapping,
           "gabor_texture": _gabor_texture, "wireframe": _wireframe,
           "ambient_occlusion": _ambient_occlusion, "info_nodes": _info_nodes,
-          "wireframe_pixel": _wireframe_pixel}
+          "wireframe_pixel": _wireframe_pixel, "environment_texture": _environment_texture}
 
 
 def build_scene(kind: str):

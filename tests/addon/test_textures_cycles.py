@@ -28,7 +28,7 @@ LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 # (mean relative error, |bias|) per kind, issue 13's figures
 LIMITS = {"checker_srgb": (0.015, 0.005), "checker_linear": (0.015, 0.005), "mapping": (0.015, 0.005),
           "color_attr": (0.015, 0.005), "ramp": (0.015, 0.005), "normal_map": (0.02, 0.02),
-          "bump": (0.02, 0.02), "noise": (0.015, 0.005), "gabor": (0.015, 0.005), "environment": (0.03, 0.03), "default": (0.015, 0.015)}
+          "bump": (0.02, 0.02), "noise": (0.015, 0.005), "gabor": (0.015, 0.005), "environment": (0.015, 0.005), "sky": (0.03, 0.03), "default": (0.015, 0.015)}
 
 
 def compare(img, ref):
@@ -119,31 +119,47 @@ def test_gabor_texture_matches_cycles(addon, tmp_path):
     assert bake_procedurals(bpy.context.scene)[0] == 0          # nothing to bake
 
 
-def test_environment_texture_baked_through_cycles_matches(addon, tmp_path):
-    """An Environment Texture in a material (not evaluated natively) is baked by
-    Blender's Cycles in the pre-render step of a background render
-    (addon/bake.py), cached by its hash, and looked up per hit: <= 3%
-    against Cycles."""
+def test_environment_texture_matches_cycles(addon, tmp_path):
+    """An Environment Texture in a material is evaluated per hit since
+    session 17 (lightcuts_core.environment_texture; baked through Cycles
+    before): issue 13's texture bounds, no warning, nothing baked."""
     img, record = render_lightcuts("environment", tmp_path)
     stats = compare(img, reference("environment"))
     warnings = [m for level, m in record.get("reports", []) if level == 'WARNING']
     print(f"environment: mean |rel err| {100 * stats['mean_rel_err']:.3f}%, bias {100 * stats['bias']:+.3f}%; {warnings}")
-    assert not any("not supported" in w for w in warnings), warnings
+    assert not warnings, warnings
     assert stats["mean_rel_err"] <= LIMITS["environment"][0], stats
     assert abs(stats["bias"]) <= LIMITS["environment"][1], stats
+    assert not [im for im in bpy.data.images if im.name.startswith("LC bake ")]
+    from lightcuts_addon.bake import bake_procedurals
+    assert bake_procedurals(bpy.context.scene)[0] == 0          # nothing to bake
+
+
+def test_sky_texture_baked_through_cycles_matches(addon, tmp_path):
+    """A Sky Texture in a material (not evaluated natively) is baked by
+    Blender's Cycles in the pre-render step of a background render
+    (addon/bake.py), cached by its hash, and looked up per hit: <= 3%
+    against Cycles."""
+    img, record = render_lightcuts("sky", tmp_path)
+    stats = compare(img, reference("sky"))
+    warnings = [m for level, m in record.get("reports", []) if level == 'WARNING']
+    print(f"sky: mean |rel err| {100 * stats['mean_rel_err']:.3f}%, bias {100 * stats['bias']:+.3f}%; {warnings}")
+    assert not any("not supported" in w for w in warnings), warnings
+    assert stats["mean_rel_err"] <= LIMITS["sky"][0], stats
+    assert abs(stats["bias"]) <= LIMITS["sky"][1], stats
     baked = [im for im in bpy.data.images if im.name.startswith("LC bake ")]
     assert len(baked) == 1
     # a second render reuses the bake (same key: nothing baked again)
     from lightcuts_addon.bake import bake_procedurals
     assert bake_procedurals(bpy.context.scene)[0] == 0
     # a changed node is baked again
-    bpy.data.materials["Environment"].node_tree.nodes["Vector Math"].inputs[1].default_value = (0.4, 0.5, 0.0)
+    bpy.data.materials["Sky"].node_tree.nodes["Vector Math.001"].inputs[1].default_value = (-0.4, -0.5, 0.4)
     assert bake_procedurals(bpy.context.scene)[0] == 1
 
 
 @pytest.mark.parametrize("case", ["no_uv", "two_users"])
 def test_texture_that_cannot_be_baked_is_named(case, addon, tmp_path):
-    """Issue 13, section 2: an Environment Texture (not evaluated natively) that the pre-render bake cannot
+    """Issue 13, section 2: a Sky Texture (not evaluated natively) that the pre-render bake cannot
     bake over UVs (its object has no UV map; its material is used by two
     objects, whose UV layouts one image cannot hold) is named in the render
     with material, node and socket, and the floor takes the socket's
@@ -151,7 +167,7 @@ def test_texture_that_cannot_be_baked_is_named(case, addon, tmp_path):
     against the mean of the bake over the plane's own UV map (uniform over
     its area; the texture on Generated coordinates is the same on the plane's
     twin), within 1%."""
-    scene = texture_scenes.build_scene("environment")
+    scene = texture_scenes.build_scene("sky")
     plane = bpy.data.objects["Plane"]
     from lightcuts_addon.bake import bake_procedurals
     assert bake_procedurals(scene)[0] == 1
@@ -168,7 +184,7 @@ def test_texture_that_cannot_be_baked_is_named(case, addon, tmp_path):
         bpy.context.view_layer.update()   # (its matrix_world)
     baked, bake_warnings = bake_procedurals(scene)
     assert baked == 1
-    assert any("'Environment'" in w and "Environment Texture" in w for w in bake_warnings), bake_warnings
+    assert any("'Sky'" in w and "Sky Texture" in w for w in bake_warnings), bake_warnings
     assert bake_procedurals(scene)[0] == 0            # the average is kept (same key)
     assert not [im for im in bpy.data.images if im.name.startswith("LC average ")]
     # (the temporary layout removed, the plane's own UV map active again)
@@ -181,22 +197,22 @@ def test_texture_that_cannot_be_baked_is_named(case, addon, tmp_path):
     scene.render.image_settings.file_format = "OPEN_EXR"
     scene.render.image_settings.color_depth = "32"
     scene.view_settings.view_transform = "Standard"
-    scene.render.filepath = str(tmp_path / f"lightcuts_environment_{case}.exr")
+    scene.render.filepath = str(tmp_path / f"lightcuts_sky_{case}.exr")
     engine = importlib.import_module(addon.__name__ + ".engine")
     engine.LAST_RENDER = {}
     bpy.ops.render.render(write_still=True)
     record = engine.LAST_RENDER
     assert record.get("error") is None, record.get("error")
     warnings = [m for level, m in record.get("reports", []) if level == 'WARNING']
-    named = [w for w in warnings if "'Environment'" in w and "Environment Texture" in w and "'Color' of Diffuse BSDF" in w]
+    named = [w for w in warnings if "'Sky'" in w and "Sky Texture" in w and "'Color' of Diffuse BSDF" in w]
     assert len(named) == 1, warnings
     # and the pre-render bake's reason (render_init) is in the render's report
     why = "has no UV map" if case == "no_uv" else "used by 2 objects"
-    assert [w for w in warnings if "'Environment'" in w and why in w and "not baked" in w], warnings
+    assert [w for w in warnings if "'Sky'" in w and why in w and "not baked" in w], warnings
     assert not [im for im in bpy.data.images if im.name.startswith("LC bake ") and im.get("lightcuts_valid", False)]
     lc = record["scene"]
-    noisy = lc.mat_names.index("Environment")
+    noisy = lc.mat_names.index("Sky")
     assert "average over the material's objects" in named[0], named
-    print(f"environment average ({case}) {lc.mat_diffuse[noisy]}, over the UV bake {over_uvs}")
+    print(f"sky average ({case}) {lc.mat_diffuse[noisy]}, over the UV bake {over_uvs}")
     np.testing.assert_allclose(lc.mat_diffuse[noisy], over_uvs, rtol=0.01)
     assert np.abs(over_uvs - 0.8).max() > 0.1       # (the test can tell it from the socket's value)

@@ -23,8 +23,12 @@ suns (angle 0) so that direct light is exact in both renderers:
 - ``gabor``: a floor whose grey colour is a Gabor Texture (evaluated per
   hit since session 16, lightcuts_core.gabor; baked through Cycles before);
 - ``environment``: a floor whose colour is an Environment Texture of a
-  smooth image on centred Generated coordinates (not evaluated natively on
-  a surface: baked through Cycles by the add-on);
+  smooth image on centred Generated coordinates (evaluated per hit since
+  session 17, lightcuts_core.environment_texture; baked through Cycles
+  before);
+- ``sky``: a floor whose colour is a Sky Texture (Multiple Scattering, no
+  sun disc) of the directions (Generated x - 0.5, y - 0.5, 0.4) (not
+  evaluated natively on a surface: baked through Cycles by the add-on);
 - ``default``: a material-less cube on a material-less floor under a
   uniform world and a 5 degree sun (Blender's default surface).
 - ``udim``: a floor whose UVs span [0, 2]^2 under a UDIM image of tiles
@@ -45,7 +49,7 @@ from tools.bench.cycles_reference import cycles_settings as _cycles_settings
 from tools.bench.cycles_reference import diffuse_material
 
 KINDS = ("checker_srgb", "checker_linear", "mapping", "color_attr", "ramp", "normal_map", "bump",
-         "noise", "default", "udim", "gabor", "environment")
+         "noise", "default", "udim", "gabor", "environment", "sky")
 WIDTH, HEIGHT = 64, 48
 # Cycles samples per kind for the references (pixel-centre sampling: only
 # the world light of "default" is noisy)
@@ -354,9 +358,37 @@ def build_gabor():
     return scene
 
 
+def build_sky():
+    """A Sky Texture (Multiple Scattering, no sun disc: not evaluated
+    natively on a surface, baked through Cycles) of the directions
+    (Generated x - 0.5, Generated y - 0.5, 0.4), all above the horizon, as
+    the plane's Color."""
+    scene = _scene()
+    ob = _grid("Plane", 1, 1, 5.0, 4.0)
+    mat, nt, bsdf = _node_material("Sky")
+    sky = nt.nodes.new("ShaderNodeTexSky")
+    sky.sky_type = "MULTIPLE_SCATTERING"
+    sky.sun_disc = False
+    sky.sun_elevation = math.radians(20.0)
+    coords = nt.nodes.new("ShaderNodeTexCoord")
+    flat = nt.nodes.new("ShaderNodeVectorMath")
+    flat.operation = "MULTIPLY"
+    flat.inputs[1].default_value = (1.0, 1.0, 0.0)
+    lift = nt.nodes.new("ShaderNodeVectorMath")
+    lift.operation = "ADD"
+    lift.inputs[1].default_value = (-0.5, -0.5, 0.4)
+    nt.links.new(coords.outputs["Generated"], flat.inputs[0])
+    nt.links.new(flat.outputs["Vector"], lift.inputs[0])
+    nt.links.new(lift.outputs["Vector"], sky.inputs["Vector"])
+    nt.links.new(sky.outputs["Color"], bsdf.inputs["Color"])
+    ob.data.materials.append(mat)
+    _floor_view(scene)
+    return scene
+
+
 def build_environment():
-    """An Environment Texture (not evaluated natively on a surface: baked
-    through Cycles) of a smooth float image (Non-Color), its Vector the
+    """An Environment Texture (evaluated per hit since session 17; baked
+    through Cycles before) of a smooth float image (Non-Color), its Vector the
     Generated coordinates minus (0.5, 0.5, 0) (directions all around), as
     the plane's Color."""
     scene = _scene()
@@ -442,6 +474,7 @@ BUILDERS = {
     "noise": build_noise,
     "gabor": build_gabor,
     "environment": build_environment,
+    "sky": build_sky,
     "default": build_default,
     "udim": build_udim,
 }

@@ -1,11 +1,13 @@
 """The procedural textures evaluated per hit (Noise, Voronoi, Magic, Wave,
-Brick, Gabor, Wireframe and a node's own texture mapping: lightcuts_core.noise,
-.voronoi, .magic, .wave, .brick, .gabor, .texture_mapping) share the
+Brick, Gabor, Wireframe, a node's own texture mapping and an Environment
+Texture of the points' directions: lightcuts_core.noise, .voronoi, .magic,
+.wave, .brick, .gabor, .texture_mapping, .environment_texture) share the
 shading of the exact reference and of Lightcuts: at error 0 both images
 agree to float precision, per-pixel and block cuts, on a floor whose
 colour is a Brick (on mapped Object coordinates, its Bias a 3D Gabor's
 Value, its Mortar Smooth a Wireframe's Fac) of a Noise colour, a Voronoi colour and a Magic mortar on Object
-coordinates (no UV map read)."""
+coordinates (no UV map read), times an Environment Texture of the Object
+coordinates."""
 
 import numpy as np
 import pytest
@@ -14,6 +16,7 @@ from lightcuts_core import shader_nodes as sn
 from lightcuts_core import testscenes
 from lightcuts_core.render import Renderer
 from lightcuts_core.settings import RenderSettings
+from lightcuts_core.textures import ImageTexture
 
 
 def _procedural_scene():
@@ -33,12 +36,16 @@ def _procedural_scene():
            sn.Op("wireframe", 19, [[0.3]]),
            sn.Op("tex_brick", 12, [15, 2, 4, 8, [1.2], [0.03], 19, 16, [0.5], [0.25]],
                  {"offset": 0.5, "offset_frequency": 2, "squash": 1.0, "squash_frequency": 2}),
-           sn.Op("bsdf_diffuse", 14, [12, None])]
-    prog = sn.Program(ops, 20, 14, ["object"], []).check()
+           sn.Op("tex_environment", 20, [0], {"texture": 0, "projection": "EQUIRECTANGULAR"}),
+           sn.Op("vector_math", 22, [12, 20, None, None], {"operation": "MULTIPLY"}),
+           sn.Op("bsdf_diffuse", 14, [22, None])]
+    prog = sn.Program(ops, 24, 14, ["object"], [0]).check()
     progs = [""] * scene.mat_diffuse.shape[0]
     progs[0] = prog.to_json()
     scene.mat_program = tuple(progs)
-    scene.textures = []
+    u, v = np.meshgrid(np.linspace(0, 1, 16), np.linspace(0, 1, 8))
+    env = np.stack([0.6 + 0.4 * np.sin(2 * np.pi * u), 0.5 + 0.5 * v, 0.3 + 0.7 * u, np.ones_like(u)], -1)
+    scene.textures = [ImageTexture("surroundings", env.astype(np.float32))]
     return scene.validate()
 
 
@@ -61,6 +68,7 @@ def test_error_zero_equals_reference_with_procedural_textures(block):
     tri = scene.tri_vertices[rows[rng.integers(0, rows.size, 2000)]]
     centres = np.einsum("pc,pcj->pj", bary, tri).astype(np.float32)
     up = np.tile(np.array([[0, 0, 1.0]], np.float32), (len(centres), 1))
-    ctx = sn.Context(len(centres), centres, up, up, up, None, lambda name: centres if name == "object" else None)
+    ctx = sn.Context(len(centres), centres, up, up, up, None, lambda name: centres if name == "object" else None,
+                     textures=scene.textures)
     albedo = sn.evaluate(sn.Program.from_json(scene.mat_program[0]), ctx).diffuse
     assert albedo.std(axis=0).max() > 0.1, albedo.std(axis=0)
