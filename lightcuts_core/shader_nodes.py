@@ -43,6 +43,7 @@ import numpy as np
 from . import ambient_occlusion as _ao
 from . import ray_differentials as _ray_differentials
 from . import environment_texture as _environment
+from . import light_falloff as _light_falloff
 from . import blackbody as _blackbody
 from . import brick as _brick
 from . import gabor as _gabor
@@ -1308,6 +1309,20 @@ def _light_path(ctx, args, p):
     depths = [st.ray_depth()] + [np.asarray(c, np.float32) for c in
                                  (st.diffuse, st.glossy, st.transparent, st.transmission)]
     return tuple(flags) + (length,) + tuple(depths) + (np.zeros(ctx.n, np.float32),)
+
+
+# Light Falloff's outputs (Blender's order)
+LIGHT_FALLOFF_OUTPUTS = _light_falloff.OUTPUTS
+
+
+@_op("light_falloff", 3)
+def _light_falloff_op(ctx, args, p):
+    """Light Falloff (svm_node_light_falloff, lightcuts_core.light_falloff):
+    args strength, smooth; the ray length of ctx.path (0 where no ray is
+    traced, as Light Path's Ray Length). Outputs Quadratic, Linear, Constant."""
+    st = ctx.path
+    length = np.zeros(ctx.n, np.float32) if st.ray_length is None else np.asarray(st.ray_length, np.float32)
+    return _light_falloff.light_falloff(_f(args[0], ctx.n), _f(args[1], ctx.n), length)
 
 
 @_op("camera_data", 3)

@@ -8,9 +8,11 @@ is a constant: Emission (Color, Strength), Blackbody
 (``lightcuts_core.blackbody``), RGB, Value, Math, Mix (float and colour,
 Cycles' blend modes), Add Shader and Mix Shader of emissions, Reroute and
 muted nodes, and an IES Texture (lightcuts_core.ies) whose Fac feeds the
-Emission's Strength directly on a point light of radius 0 or a spot light.
+Emission's Strength directly on a point light of radius 0 or a spot light,
+and a Light Falloff's Quadratic output with Smooth 0 (its Strength).
 Returns (factor (3,) float64, warnings, profile): every other node reached
-(a texture, an IES Texture elsewhere, Light Falloff, geometry inputs:
+(a texture, an IES Texture elsewhere, Light Falloff's other outputs or
+Smooth, geometry inputs:
 anything that varies over the light's directions or the shaded point) is
 named in a warning with the light, and its socket's own value is used
 instead.
@@ -119,9 +121,25 @@ class _Evaluator:
             return np.clip(r, 0.0, 1.0) if node.clamp_result else r
         if kind == "ShaderNodeTexIES":
             return self._ies(node, feeding)
+        if kind == "ShaderNodeLightFalloff":
+            return self._falloff(node, out, feeding)
         else:
             self._warn(node, "is not evaluated for lights (only constant Emission, Blackbody, RGB, Value, "
                              "Math and Mix are)")
+        return self._default(feeding, "color" if feeding.type in ("RGBA", "VECTOR") else "float")
+
+    def _falloff(self, node, out, feeding):
+        """Light Falloff (svm_node_light_falloff; for a light sd->ray_length
+        is the distance d to the shaded point): Quadratic with Smooth 0 is its
+        Strength, the light's own 1 / d^2 (lightcuts_core.light_falloff);
+        Linear (s d), Constant (s d^2) and Smooth > 0 (d^2 / (smooth + d^2))
+        vary with the distance: named, the input's own value used."""
+        smooth = self.socket(node.inputs["Smooth"], "float")
+        if out.name == "Quadratic" and smooth <= 0:
+            return self.socket(node.inputs["Strength"], "float")
+        why = f"Smooth {smooth:g}" if out.name == "Quadratic" else f"output '{out.name}'"
+        self._warn(node, f"{why} varies with the distance to the shaded point, not evaluated for lights "
+                         "(only Quadratic with Smooth 0 is)")
         return self._default(feeding, "color" if feeding.type in ("RGBA", "VECTOR") else "float")
 
     def _ies(self, node, feeding):

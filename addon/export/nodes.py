@@ -10,7 +10,7 @@ nodes (vectorised in the core, Cycles' semantics):
 - inputs: Texture Coordinate (UV, Generated, Object (of its own or another
   object), Normal in object space, Camera, Reflection), Camera Data, Fresnel,
   Layer Weight, Object Info, UV Map, Ambient Occlusion (rays per hit; Only
-  Local warned),
+  Local warned), Light Falloff (of the path state's ray length),
   Color Attribute, Attribute (geometry: a UV map or colour attribute by
   name), Geometry (Position, Normal, True Normal, Incoming), Value, RGB;
 - textures: Image Texture (flat projection; Linear/Closest; Repeat,
@@ -1097,10 +1097,7 @@ class ProgramBuilder:
             return self._unsupported(node, feeds, f"output '{name}'")
         where = f"Light Path '{node.name}' output '{name}'"
         if name == "Ray Length":
-            self.problems.append(
-                f"{where} is Cycles' at camera and specular hits and in shadow rays; 0 where the engine traces "
-                "no ray: in the light an emissive surface casts (Cycles: the distance to the light sample) and "
-                "at the surfaces that place VPLs (Cycles: the diffuse bounce ray's length)")
+            self._ray_length_warning(where)
         elif name == "Is Singular Ray":
             self.problems.append(
                 f"{where} is 1 after the engine's near-mirror bounces too (GGX lobes of roughness <= "
@@ -1114,6 +1111,24 @@ class ProgramBuilder:
                 "VPLs of later bounces)")
         reg = self._once(node, lambda: self.emit("light_path", [], varying=True))
         return reg + shader_nodes.LIGHT_PATH_OUTPUTS.index(name)
+
+    def _ray_length_warning(self, where):
+        """The places where the engine has no ray length (Light Path's Ray
+        Length and Light Falloff read it: path_state.PathState.ray_length)."""
+        self.problems.append(
+            f"{where} is Cycles' at camera and specular hits and in shadow rays; 0 where the engine traces "
+            "no ray: in the light an emissive surface casts (Cycles: the distance to the light sample) and "
+            "at the surfaces that place VPLs (Cycles: the diffuse bounce ray's length)")
+
+    def _n_ShaderNodeLightFalloff(self, node, sock, name, feeds):
+        # Cycles svm_node_light_falloff of sd->ray_length (lightcuts_core/
+        # light_falloff.py; the ray length of Light Path's, path_state.py)
+        def build():
+            self._ray_length_warning(f"the ray length of Light Falloff '{node.name}'")
+            return self.emit("light_falloff", [self.input(node, "Strength", 'float'),
+                                               self.input(node, "Smooth", 'float')], varying=True)
+        reg = self._once(node, build)
+        return reg + shader_nodes.LIGHT_FALLOFF_OUTPUTS.index(name)
 
     def _n_ShaderNodeCameraData(self, node, sock, name, feeds):
         # Cycles svm_node_camera: the hit in its camera space

@@ -174,6 +174,12 @@ one variant per plane:
   the horizon), an 8-bit sRGB image, Linear; plane 1: Mirror Ball of the
   Texture Coordinate's Reflection (view-dependent), a float Non-Color
   image, Closest;
+- ``light_falloff``: the Light Falloff node of the camera rays' length
+  (4.5 to 7 m): its Linear (Strength 0.12) into the red channel, its
+  Quadratic with Smooth 6 (Strength 0.9) into the green (plane 0); its
+  Constant (Strength 0.018, Smooth 9) into the red, the Linear of the same
+  node into the blue (plane 1); the export names the places without a ray
+  (its warning expected by the test);
 - ``group``: one node group (Hue/Saturation and Math inside, a colour and
   a float input) used twice per material with different inputs, and a
   nested group.
@@ -189,7 +195,7 @@ import numpy as np
 import texture_scenes as ts
 
 # the kinds test_converters_cycles renders (and make_converter_refs.py makes)
-KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody", "tangent", "window", "noise_texture", "voronoi_texture", "wave_magic", "brick_texture", "procedural_bump", "texture_mapping", "gabor_texture", "bump_backface", "wavelength", "wireframe", "ambient_occlusion", "info_nodes", "wireframe_pixel", "environment_texture")
+KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody", "tangent", "window", "noise_texture", "voronoi_texture", "wave_magic", "brick_texture", "procedural_bump", "texture_mapping", "gabor_texture", "bump_backface", "wavelength", "wireframe", "ambient_occlusion", "info_nodes", "wireframe_pixel", "environment_texture", "light_falloff")
 BENT = ("normal_coords", "normal_node", "vector_transform", "camera_nodes", "fresnel", "backface", "tangent", "window",
         "bump_backface")   # the kinds on bent, tilted, smooth planes
 SAMPLES = 64   # Cycles samples per reference (pixel-centre sampling, suns: no noise but the AA filter's)
@@ -1322,6 +1328,19 @@ def _environment_texture(nt, k):
     return env.outputs["Color"]
 
 
+def _light_falloff(nt, k):
+    falloff = nt.nodes.new("ShaderNodeLightFalloff")
+    if k == 0:
+        falloff.inputs["Strength"].default_value = 0.12
+        smooth = nt.nodes.new("ShaderNodeLightFalloff")
+        smooth.inputs["Strength"].default_value = 0.9
+        smooth.inputs["Smooth"].default_value = 6.0
+        return _rgb(nt, falloff.outputs["Linear"], smooth.outputs["Quadratic"], 0.3)
+    falloff.inputs["Strength"].default_value = 0.018
+    falloff.inputs["Smooth"].default_value = 9.0
+    return _rgb(nt, falloff.outputs["Constant"], 0.35, falloff.outputs["Linear"])
+
+
 def _inner_group():
     """A group: Colour out = Hue/Saturation(Colour in, Saturation = 0.5 + Amount)."""
     group = bpy.data.node_groups.get("LC Inner")
@@ -1409,7 +1428,8 @@ CHAINS = {"hue_sat": _hue_sat, "math": _math_chain, "vector_math": _vector_math,
           "procedural_bump": _procedural_bump, "texture_mapping": _texture_mapping,
           "gabor_texture": _gabor_texture, "wireframe": _wireframe,
           "ambient_occlusion": _ambient_occlusion, "info_nodes": _info_nodes,
-          "wireframe_pixel": _wireframe_pixel, "environment_texture": _environment_texture}
+          "wireframe_pixel": _wireframe_pixel, "environment_texture": _environment_texture,
+          "light_falloff": _light_falloff}
 
 
 def build_scene(kind: str):

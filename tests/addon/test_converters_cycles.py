@@ -24,6 +24,11 @@ MEAN_REL_ERR = 0.015      # issue 13: a textured plane, <= 1.5%
 MAX_BIAS = 0.005          # and bias <= 0.5%
 
 
+# warnings a kind's export is expected to give (and only these): the
+# Light Falloff names the places where the engine has no ray length
+EXPECTED_WARNINGS = {"light_falloff": ("the ray length of Light Falloff",)}
+
+
 def reference(kind):
     from tools.bench.cycles_reference import read_rgb
     path = os.path.join(DATA, f"cycles_conv_{kind}.exr")
@@ -59,7 +64,9 @@ def test_converter_nodes_match_cycles(kind, addon, tmp_path):
     print(f"{kind}: " + "; ".join(f"plane {k}: mean |rel err| {100 * s['mean_rel_err']:.3f}%, bias "
                                   f"{100 * s['bias']:+.3f}%, {s['pixels']} px" for k, s in enumerate(stats))
           + f"; warnings {warnings}")
-    assert not warnings, warnings
+    expected = EXPECTED_WARNINGS.get(kind, ())
+    assert all(any(e in w for e in expected) for w in warnings), warnings
+    assert all(any(e in w for w in warnings) for e in expected), warnings
     assert not [im.name for im in bpy.data.images if im.name.startswith("LC bake ")], "evaluated natively"
     for s in stats:
         assert s["pixels"] > 600

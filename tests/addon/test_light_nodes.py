@@ -80,3 +80,35 @@ def test_unevaluated_nodes_are_named(addon):
     from lightcuts_core.blackbody import blackbody_rgb
     warm = np.array([1.0, 0.9, 0.8]) * 150.0 / (4 * np.pi) * 3.0 * blackbody_rgb(3000.0)
     np.testing.assert_allclose(arrays["omni_intensity"][0], warm, rtol=1e-5)
+
+
+def test_light_falloff_quadratic_is_its_strength(addon):
+    """Light Falloff in a light's tree (Cycles svm_node_light_falloff, the
+    ray length the distance to the shaded point): Quadratic with Smooth 0
+    is its Strength, the same factor as that Strength on the Emission
+    (matched against Cycles by test_light_node_trees_match_cycles);
+    Linear, Constant and Smooth > 0 vary with the distance: named."""
+    from lightcuts_addon.export.light_nodes import light_node_factor
+    light_node_scenes.build("nodes")
+    light = bpy.data.objects["PointTemperature"].data
+    tree = light.node_tree
+    em = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeEmission")
+    for link in list(em.inputs["Strength"].links):
+        tree.links.remove(link)
+    em.inputs["Strength"].default_value = 5.0
+    direct, warnings, _ = light_node_factor(light, "PointTemperature")
+    assert not warnings, warnings
+    falloff = tree.nodes.new("ShaderNodeLightFalloff")
+    falloff.name = "Fade"
+    falloff.inputs["Strength"].default_value = 5.0
+    em.inputs["Strength"].default_value = 1.0
+    tree.links.new(falloff.outputs["Quadratic"], em.inputs["Strength"])
+    factor, warnings, _ = light_node_factor(light, "PointTemperature")
+    assert not warnings, warnings
+    np.testing.assert_allclose(factor, direct, rtol=1e-12)
+    assert np.abs(factor - direct / 5.0).max() > 0.1       # (the Strength is read)
+    for output, smooth in (("Quadratic", 2.0), ("Linear", 0.0), ("Constant", 0.0)):
+        falloff.inputs["Smooth"].default_value = smooth
+        tree.links.new(falloff.outputs[output], em.inputs["Strength"])
+        warnings = light_node_factor(light, "PointTemperature")[1]
+        assert any("PointTemperature" in w and "Fade" in w and "distance" in w for w in warnings), (output, warnings)

@@ -31,12 +31,12 @@ def _convert(mat):
 # the Diffuse BSDF's Color): each must be named, with material and socket.
 UNSUPPORTED = ['ShaderNodeTexSky',
                # (named by the same path; a test each since the issue 13 audit)
-               'ShaderNodeTexIES', 'ShaderNodeBevel', 'ShaderNodeLightFalloff']
+               'ShaderNodeTexIES', 'ShaderNodeBevel']
 
 
 # Of those, the nodes whose value depends on the ray or the view, which
 # addon/bake.py does not bake: their warning must not send the user to the bake
-RAY_DEPENDENT = {'ShaderNodeAmbientOcclusion', 'ShaderNodeBevel', 'ShaderNodeLightFalloff'}
+RAY_DEPENDENT = {'ShaderNodeAmbientOcclusion', 'ShaderNodeBevel'}
 BAKE_HINT = "Render > Bake Lightcuts Procedurals bakes it"
 
 
