@@ -44,6 +44,7 @@ from . import ambient_occlusion as _ao
 from . import ray_differentials as _ray_differentials
 from . import environment_texture as _environment
 from . import light_falloff as _light_falloff
+from . import sky as _sky
 from . import blackbody as _blackbody
 from . import brick as _brick
 from . import gabor as _gabor
@@ -1542,6 +1543,17 @@ def _tex_environment(ctx, args, p):
     rgba = _environment.tex_environment(ctx.textures[p["texture"]], _v(args[0], ctx.n),
                                         p.get("projection", "EQUIRECTANGULAR"), p.get("interpolation", "Linear"))
     return np.ascontiguousarray(rgba[:, :3]), np.ascontiguousarray(rgba[:, 3])
+
+
+@_op("tex_sky_preetham", 1)
+def _tex_sky_preetham(ctx, args, p):
+    """Sky Texture of type Preetham (svm_node_tex_sky, lightcuts_core.sky):
+    params theta, phi (the sun), zenith (3,), perez (3, 5) (sky.preetham_sky,
+    computed at export); args vector (a direction, read as it is). Output
+    Color (P,3)."""
+    sky = _sky.PreethamSky(float(p["theta"]), float(p["phi"]), np.asarray(p["zenith"], np.float32),
+                           np.asarray(p["perez"], np.float32))
+    return _sky.sky_radiance_preetham(sky, _v(args[0], ctx.n)),
 
 
 # Cycles' colour of a lookup outside every tile (kernel/svm/image.h:

@@ -18,7 +18,7 @@ nodes (vectorised in the core, Cycles' semantics):
   their files or packed data, TextureTable.tiles), Checker, Gradient,
   White Noise, Noise (lightcuts_core.noise: every dimension and type),
   Voronoi (lightcuts_core.voronoi: every feature, metric and dimension),
-  Wave, Magic, Brick, Environment (equirectangular and mirror ball of the
+  Wave, Magic, Brick, Sky (Preetham; its other types baked), Environment (equirectangular and mirror ball of the
   Vector's direction; unlinked: the hit's position,
   lightcuts_core.environment_texture);
 - converters and colour: Mapping, Math, Vector Math, Mix (float, vector,
@@ -704,6 +704,18 @@ class ProgramBuilder:
             "tex_environment", [self._vector_or_position(node)],
             {"texture": idx, "projection": node.projection, "interpolation": interp}, varying=True))
         return reg if name == "Color" else reg + 1
+
+    def _n_ShaderNodeTexSky(self, node, sock, name, feeds):
+        # Cycles svm_node_tex_sky: Preetham evaluated (lightcuts_core.sky, its
+        # constants as SkyTextureNode::compile); Hosek / Wilkie and the
+        # Nishita skies need Cycles' precomputed tables: baked (addon/bake.py)
+        if node.sky_type != 'PREETHAM':
+            return self._unsupported(node, feeds, f"of type {node.sky_type}", sock=sock)
+        from lightcuts_core.sky import preetham_sky
+        sky = preetham_sky(tuple(node.sun_direction), float(node.turbidity))
+        return self.emit("tex_sky_preetham", [self.vector_or(node, "Vector", "generated")],
+                         {"theta": sky.theta, "phi": sky.phi, "zenith": [float(x) for x in sky.zenith],
+                          "perez": [[float(x) for x in row] for row in sky.perez]}, varying=True)
 
     def _vector_or_position(self, node):
         """A texture's Vector input whose default is the hit's position

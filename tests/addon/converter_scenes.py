@@ -180,6 +180,11 @@ one variant per plane:
   Constant (Strength 0.018, Smooth 9) into the red, the Linear of the same
   node into the blue (plane 1); the export names the places without a ray
   (its warning expected by the test);
+- ``sky_texture``: the Sky Texture's Preetham model (lightcuts_core.sky).
+  Plane 0: Vector unlinked (Cycles' default on a surface: the Generated
+  coordinates, read unnormalised), turbidity 2.2; plane 1: turbidity 5, a
+  lower sun, the Vector normalize(Object + (0, 0, 1.5)) (directions round
+  the zenith and the sun);
 - ``group``: one node group (Hue/Saturation and Math inside, a colour and
   a float input) used twice per material with different inputs, and a
   nested group.
@@ -195,7 +200,7 @@ import numpy as np
 import texture_scenes as ts
 
 # the kinds test_converters_cycles renders (and make_converter_refs.py makes)
-KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody", "tangent", "window", "noise_texture", "voronoi_texture", "wave_magic", "brick_texture", "procedural_bump", "texture_mapping", "gabor_texture", "bump_backface", "wavelength", "wireframe", "ambient_occlusion", "info_nodes", "wireframe_pixel", "environment_texture", "light_falloff")
+KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody", "tangent", "window", "noise_texture", "voronoi_texture", "wave_magic", "brick_texture", "procedural_bump", "texture_mapping", "gabor_texture", "bump_backface", "wavelength", "wireframe", "ambient_occlusion", "info_nodes", "wireframe_pixel", "environment_texture", "light_falloff", "sky_texture")
 BENT = ("normal_coords", "normal_node", "vector_transform", "camera_nodes", "fresnel", "backface", "tangent", "window",
         "bump_backface")   # the kinds on bent, tilted, smooth planes
 SAMPLES = 64   # Cycles samples per reference (pixel-centre sampling, suns: no noise but the AA filter's)
@@ -1341,6 +1346,27 @@ def _light_falloff(nt, k):
     return _rgb(nt, falloff.outputs["Constant"], 0.35, falloff.outputs["Linear"])
 
 
+def _sky_texture(nt, k):
+    sky = nt.nodes.new("ShaderNodeTexSky")
+    sky.sky_type = "PREETHAM"
+    if k == 0:
+        sky.sun_direction = (0.3, 0.5, 0.8124038)
+        sky.turbidity = 2.2
+        return sky.outputs["Color"]
+    sky.sun_direction = (-0.6, 0.7, 0.3872983)
+    sky.turbidity = 5.0
+    coords = nt.nodes.new("ShaderNodeTexCoord")
+    lift = nt.nodes.new("ShaderNodeVectorMath")
+    lift.operation = "ADD"
+    lift.inputs[1].default_value = (0.0, 0.0, 1.5)
+    unit = nt.nodes.new("ShaderNodeVectorMath")
+    unit.operation = "NORMALIZE"
+    nt.links.new(coords.outputs["Object"], lift.inputs[0])
+    nt.links.new(lift.outputs["Vector"], unit.inputs[0])
+    nt.links.new(unit.outputs["Vector"], sky.inputs["Vector"])
+    return sky.outputs["Color"]
+
+
 def _inner_group():
     """A group: Colour out = Hue/Saturation(Colour in, Saturation = 0.5 + Amount)."""
     group = bpy.data.node_groups.get("LC Inner")
@@ -1429,7 +1455,8 @@ CHAINS = {"hue_sat": _hue_sat, "math": _math_chain, "vector_math": _vector_math,
           "gabor_texture": _gabor_texture, "wireframe": _wireframe,
           "ambient_occlusion": _ambient_occlusion, "info_nodes": _info_nodes,
           "wireframe_pixel": _wireframe_pixel, "environment_texture": _environment_texture,
-          "light_falloff": _light_falloff}
+          "light_falloff": _light_falloff,
+          "sky_texture": _sky_texture}
 
 
 def build_scene(kind: str):
