@@ -1142,6 +1142,15 @@ class ProgramBuilder:
         reg = self._once(node, build)
         return reg + shader_nodes.LIGHT_FALLOFF_OUTPUTS.index(name)
 
+    def _n_ShaderNodeShaderToRGB(self, node, sock, name, feeds):
+        # EEVEE-only: Cycles 5.0.1 creates no node for it, so its links are
+        # dropped and each input it feeds takes its own value (measured:
+        # docs/MATERIALS.md, "Shader to RGB"); the same here, named
+        self.problems.append(f"node '{node.name}' (ShaderNodeShaderToRGB) is EEVEE-only: Cycles ignores it and "
+                             + (f"{feeds} takes" if feeds else "the input it feeds takes")
+                             + " its own value, as here")
+        return None
+
     def _n_ShaderNodeCameraData(self, node, sock, name, feeds):
         # Cycles svm_node_camera: the hit in its camera space
         reg = self.emit("camera_data", [], varying=True)

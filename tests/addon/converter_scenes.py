@@ -185,6 +185,11 @@ one variant per plane:
   coordinates, read unnormalised), turbidity 2.2; plane 1: turbidity 5, a
   lower sun, the Vector normalize(Object + (0, 0, 1.5)) (directions round
   the zenith and the sun);
+- ``shader_to_rgb``: Shader to RGB (EEVEE-only; Cycles 5.0.1 drops its
+  links, so each input it feeds takes its own value): its Color (of an
+  Emission) into the Diffuse Color (0.2, 0.5, 0.7) (plane 0); its Alpha
+  into the red (0.6) of a Combine Color whose green is the UV's u (plane
+  1); the export names it (its warning expected by the test);
 - ``group``: one node group (Hue/Saturation and Math inside, a colour and
   a float input) used twice per material with different inputs, and a
   nested group.
@@ -200,7 +205,7 @@ import numpy as np
 import texture_scenes as ts
 
 # the kinds test_converters_cycles renders (and make_converter_refs.py makes)
-KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody", "tangent", "window", "noise_texture", "voronoi_texture", "wave_magic", "brick_texture", "procedural_bump", "texture_mapping", "gabor_texture", "bump_backface", "wavelength", "wireframe", "ambient_occlusion", "info_nodes", "wireframe_pixel", "environment_texture", "light_falloff", "sky_texture")
+KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody", "tangent", "window", "noise_texture", "voronoi_texture", "wave_magic", "brick_texture", "procedural_bump", "texture_mapping", "gabor_texture", "bump_backface", "wavelength", "wireframe", "ambient_occlusion", "info_nodes", "wireframe_pixel", "environment_texture", "light_falloff", "sky_texture", "shader_to_rgb")
 BENT = ("normal_coords", "normal_node", "vector_transform", "camera_nodes", "fresnel", "backface", "tangent", "window",
         "bump_backface")   # the kinds on bent, tilted, smooth planes
 SAMPLES = 64   # Cycles samples per reference (pixel-centre sampling, suns: no noise but the AA filter's)
@@ -1367,6 +1372,25 @@ def _sky_texture(nt, k):
     return sky.outputs["Color"]
 
 
+def _shader_to_rgb(nt, k):
+    emission = nt.nodes.new("ShaderNodeEmission")
+    emission.inputs["Color"].default_value = (1.0, 0.1, 0.0, 1.0)
+    emission.inputs["Strength"].default_value = 3.0
+    to_rgb = nt.nodes.new("ShaderNodeShaderToRGB")
+    nt.links.new(emission.outputs[0], to_rgb.inputs["Shader"])
+    if k == 0:
+        bsdf = next(n for n in nt.nodes if n.bl_idname == "ShaderNodeBsdfDiffuse")
+        bsdf.inputs["Color"].default_value = (0.2, 0.5, 0.7, 1.0)
+        return to_rgb.outputs["Color"]
+    u, v = _uv(nt)
+    combine = nt.nodes.new("ShaderNodeCombineColor")
+    combine.inputs[0].default_value = 0.6
+    nt.links.new(to_rgb.outputs["Alpha"], combine.inputs[0])
+    nt.links.new(_lin(nt, u, 0.6, 0.2), combine.inputs[1])
+    combine.inputs[2].default_value = 0.4
+    return combine.outputs[0]
+
+
 def _inner_group():
     """A group: Colour out = Hue/Saturation(Colour in, Saturation = 0.5 + Amount)."""
     group = bpy.data.node_groups.get("LC Inner")
@@ -1456,7 +1480,8 @@ CHAINS = {"hue_sat": _hue_sat, "math": _math_chain, "vector_math": _vector_math,
           "ambient_occlusion": _ambient_occlusion, "info_nodes": _info_nodes,
           "wireframe_pixel": _wireframe_pixel, "environment_texture": _environment_texture,
           "light_falloff": _light_falloff,
-          "sky_texture": _sky_texture}
+          "sky_texture": _sky_texture,
+          "shader_to_rgb": _shader_to_rgb}
 
 
 def build_scene(kind: str):

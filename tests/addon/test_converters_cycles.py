@@ -26,7 +26,8 @@ MAX_BIAS = 0.005          # and bias <= 0.5%
 
 # warnings a kind's export is expected to give (and only these): the
 # Light Falloff names the places where the engine has no ray length
-EXPECTED_WARNINGS = {"light_falloff": ("the ray length of Light Falloff",)}
+EXPECTED_WARNINGS = {"light_falloff": ("the ray length of Light Falloff",),
+                     "shader_to_rgb": ("(ShaderNodeShaderToRGB) is EEVEE-only: Cycles ignores it",)}
 
 
 def reference(kind):

@@ -559,3 +559,23 @@ def test_light_path_is_evaluated_and_its_inexact_outputs_are_named(addon):
         _, warnings = _convert(mat2)
         assert any(f"'{mat2.name}'" in w and f"Light Path '{node.name}'" in w and f"'{output}'" in w
                    for w in warnings), warnings
+
+
+def test_shader_to_rgb_is_named_and_takes_the_inputs_own_value(addon):
+    """Shader to RGB is EEVEE-only: Cycles 5.0.1 drops its links (measured:
+    the converter scene ``shader_to_rgb``), so the input it feeds keeps its
+    own value; named with material and node, and not baked (a Cycles bake
+    of it would give the bake emission's white)."""
+    mat, nt, bsdf = _material("Toon")
+    bsdf.inputs["Color"].default_value = (0.2, 0.5, 0.7, 1.0)
+    emission = nt.nodes.new('ShaderNodeEmission')
+    to_rgb = nt.nodes.new('ShaderNodeShaderToRGB')
+    nt.links.new(emission.outputs[0], to_rgb.inputs[0])
+    nt.links.new(to_rgb.outputs["Color"], bsdf.inputs["Color"])
+    info, warnings = _convert(mat)
+    assert any(f"'{mat.name}'" in w and to_rgb.name in w and "EEVEE-only" in w for w in warnings), warnings
+    from lightcuts_addon.export.nodes import TextureTable, bake_sources, build_program
+    program = build_program(mat, TextureTable())[0]
+    diffuse = [op for op in program.ops if op.kind == "bsdf_diffuse"]
+    assert len(diffuse) == 1 and np.allclose(diffuse[0].args[0], [0.2, 0.5, 0.7])
+    assert bake_sources(mat) == []
