@@ -45,6 +45,7 @@ from . import ray_differentials as _ray_differentials
 from . import environment_texture as _environment
 from . import light_falloff as _light_falloff
 from . import sky as _sky
+from . import ies as _ies
 from . import blackbody as _blackbody
 from . import brick as _brick
 from . import gabor as _gabor
@@ -1554,6 +1555,19 @@ def _tex_sky_preetham(ctx, args, p):
     sky = _sky.PreethamSky(float(p["theta"]), float(p["phi"]), np.asarray(p["zenith"], np.float32),
                            np.asarray(p["perez"], np.float32))
     return _sky.sky_radiance_preetham(sky, _v(args[0], ctx.n)),
+
+
+@_op("tex_ies", 1)
+def _tex_ies(ctx, args, p):
+    """IES Texture on a surface (svm_node_ies): Fac = Strength x the
+    profile (lightcuts_core.ies.IESProfile.evaluate: v = acos(-d_z), h =
+    atan2(d_x, d_y) + pi of the normalised Vector, Cycles' cubic table
+    lookup). params h_angles (H,), v_angles (V,), intensity (H, V) of the
+    profile; args vector, strength. Output Fac (P,)."""
+    profile = _ies.IESProfile(np.asarray(p["h_angles"], np.float64), np.asarray(p["v_angles"], np.float64),
+                              np.asarray(p["intensity"], np.float64))
+    fac = profile.evaluate(_v(args[0], ctx.n))
+    return (_f(args[1], ctx.n) * fac).astype(np.float32),
 
 
 # Cycles' colour of a lookup outside every tile (kernel/svm/image.h:

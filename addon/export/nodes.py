@@ -18,7 +18,8 @@ nodes (vectorised in the core, Cycles' semantics):
   their files or packed data, TextureTable.tiles), Checker, Gradient,
   White Noise, Noise (lightcuts_core.noise: every dimension and type),
   Voronoi (lightcuts_core.voronoi: every feature, metric and dimension),
-  Wave, Magic, Brick, Sky (Preetham; its other types baked), Environment (equirectangular and mirror ball of the
+  Wave, Magic, Brick, Sky (Preetham; its other types baked), IES (the
+  lights' profiles, lightcuts_core.ies), Environment (equirectangular and mirror ball of the
   Vector's direction; unlinked: the hit's position,
   lightcuts_core.environment_texture);
 - converters and colour: Mapping, Math, Vector Math, Mix (float, vector,
@@ -717,15 +718,36 @@ class ProgramBuilder:
                          {"theta": sky.theta, "phi": sky.phi, "zenith": [float(x) for x in sky.zenith],
                           "perez": [[float(x) for x in row] for row in sky.perez]}, varying=True)
 
-    def _vector_or_position(self, node):
+    def _n_ShaderNodeTexIES(self, node, sock, name, feeds):
+        # Cycles svm_node_ies (lightcuts_core.ies, the lights' profiles: one
+        # home): the profile of the node's text block or file, of the Vector's
+        # direction (unlinked: the incoming direction, sd->wi), times Strength
+        from lightcuts_core.ies import IESError, load_ies, parse_ies
+        try:
+            if node.mode == "INTERNAL":
+                if node.ies is None:
+                    raise IESError("no text block chosen")
+                profile = parse_ies(node.ies.as_string())
+            else:
+                import bpy
+                profile = load_ies(bpy.path.abspath(node.filepath))
+        except IESError as exc:
+            return self._unsupported(node, feeds, f"(its profile cannot be read: {exc})", sock=sock)
+        vector = self._vector_or_position(node, "incoming")
+        return self.emit("tex_ies", [vector, self.input(node, "Strength", 'float')],
+                         {"h_angles": profile.h_angles.tolist(), "v_angles": profile.v_angles.tolist(),
+                          "intensity": profile.intensity.tolist()}, varying=True)
+
+    def _vector_or_position(self, node, which="position"):
         """A texture's Vector input whose default is the hit's position
-        (Cycles' LINK_POSITION), then the node's own TexMapping."""
+        (Cycles' LINK_POSITION; which "incoming": the direction towards the
+        viewer, LINK_TEXTURE_INCOMING), then the node's own TexMapping."""
         sock = node.inputs.get("Vector")
         if self.linked(sock) or (sock is not None and
                                  _source(sock, self.path).default.as_pointer() != sock.as_pointer()):
             vector = self.input(node, "Vector", 'vector')
         else:
-            vector = self.emit("geometry", [], {"which": "position"}, varying=True)
+            vector = self.emit("geometry", [], {"which": which}, varying=True)
         mapping = _texture_mapping(node)
         if mapping is None or mapping.skip():
             return vector

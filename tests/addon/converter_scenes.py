@@ -190,6 +190,13 @@ one variant per plane:
   Emission) into the Diffuse Color (0.2, 0.5, 0.7) (plane 0); its Alpha
   into the red (0.6) of a Combine Color whose green is the UV's u (plane
   1); the export names it (its warning expected by the test);
+- ``ies_texture``: the IES Texture on a surface (lightcuts_core.ies).
+  Plane 0: a profile of vertical angles 0-180 degrees as a text block
+  (``IES_ALL_ROUND``), its Vector unlinked (Cycles' default on a surface:
+  the incoming direction, towards the camera: upward, 90-180 degrees),
+  Strength 3; plane 1: tests/data/ies/asymmetric_spot.ies (0-90
+  degrees) from its file, the Vector Object + (0, 0, -0.8) (unnormalised),
+  Strength 0.01, as the green and blue over a red of 0.3;
 - ``group``: one node group (Hue/Saturation and Math inside, a colour and
   a float input) used twice per material with different inputs, and a
   nested group.
@@ -205,7 +212,7 @@ import numpy as np
 import texture_scenes as ts
 
 # the kinds test_converters_cycles renders (and make_converter_refs.py makes)
-KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody", "tangent", "window", "noise_texture", "voronoi_texture", "wave_magic", "brick_texture", "procedural_bump", "texture_mapping", "gabor_texture", "bump_backface", "wavelength", "wireframe", "ambient_occlusion", "info_nodes", "wireframe_pixel", "environment_texture", "light_falloff", "sky_texture", "shader_to_rgb")
+KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody", "tangent", "window", "noise_texture", "voronoi_texture", "wave_magic", "brick_texture", "procedural_bump", "texture_mapping", "gabor_texture", "bump_backface", "wavelength", "wireframe", "ambient_occlusion", "info_nodes", "wireframe_pixel", "environment_texture", "light_falloff", "sky_texture", "shader_to_rgb", "ies_texture")
 BENT = ("normal_coords", "normal_node", "vector_transform", "camera_nodes", "fresnel", "backface", "tangent", "window",
         "bump_backface")   # the kinds on bent, tilted, smooth planes
 SAMPLES = 64   # Cycles samples per reference (pixel-centre sampling, suns: no noise but the AA filter's)
@@ -1391,6 +1398,45 @@ def _shader_to_rgb(nt, k):
     return combine.outputs[0]
 
 
+# a type C profile all round (vertical 0-180 degrees), asymmetric in h
+IES_ALL_ROUND = """IESNA:LM-63-2002
+[TEST] lightcuts all-round test profile
+TILT=NONE
+1 1000 1 7 5 1 1 0 0 0
+1 1 100
+0 30 60 90 120 150 180
+0 90 180 270 360
+1 1.2 1.6 2.2 2.9 3.4 3.6
+1 1.1 1.3 1.7 2.1 2.3 2.4
+1 0.9 0.8 0.9 1.2 1.5 1.7
+1 1.0 1.1 1.4 1.9 2.6 3.0
+1 1.2 1.6 2.2 2.9 3.4 3.6
+"""
+
+
+def _ies_texture(nt, k):
+    import os
+    tex = nt.nodes.new("ShaderNodeTexIES")
+    if k == 0:
+        tex.mode = "INTERNAL"
+        text = bpy.data.texts.new("all_round.ies")
+        text.from_string(IES_ALL_ROUND)
+        tex.ies = text
+        tex.inputs["Strength"].default_value = 3.0
+        return tex.outputs["Fac"]
+    tex.mode = "EXTERNAL"
+    tex.filepath = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "data", "ies",
+                                "asymmetric_spot.ies")
+    tex.inputs["Strength"].default_value = 0.01
+    coords = nt.nodes.new("ShaderNodeTexCoord")
+    down = nt.nodes.new("ShaderNodeVectorMath")
+    down.operation = "ADD"
+    down.inputs[1].default_value = (0.0, 0.0, -0.8)
+    nt.links.new(coords.outputs["Object"], down.inputs[0])
+    nt.links.new(down.outputs["Vector"], tex.inputs["Vector"])
+    return _rgb(nt, 0.3, tex.outputs["Fac"], tex.outputs["Fac"])
+
+
 def _inner_group():
     """A group: Colour out = Hue/Saturation(Colour in, Saturation = 0.5 + Amount)."""
     group = bpy.data.node_groups.get("LC Inner")
@@ -1481,7 +1527,8 @@ CHAINS = {"hue_sat": _hue_sat, "math": _math_chain, "vector_math": _vector_math,
           "wireframe_pixel": _wireframe_pixel, "environment_texture": _environment_texture,
           "light_falloff": _light_falloff,
           "sky_texture": _sky_texture,
-          "shader_to_rgb": _shader_to_rgb}
+          "shader_to_rgb": _shader_to_rgb,
+          "ies_texture": _ies_texture}
 
 
 def build_scene(kind: str):

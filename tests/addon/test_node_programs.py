@@ -29,6 +29,8 @@ def _convert(mat):
 
 # Nodes not evaluated natively and not baked here (their colour output on
 # the Diffuse BSDF's Color): each must be named, with material and socket.
+# (a new Sky Texture is of type Multiple Scattering, not evaluated natively:
+# only Preetham is; a new IES Texture has no profile: named with its reason)
 UNSUPPORTED = ['ShaderNodeTexSky',
                # (named by the same path; a test each since the issue 13 audit)
                'ShaderNodeTexIES', 'ShaderNodeBevel']
