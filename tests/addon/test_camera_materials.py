@@ -152,8 +152,9 @@ def test_emission_is_recorded(addon):
 
 
 def test_textured_roughness_warns(addon):
-    """A roughness from a texture the core does not evaluate (IES) is
-    named; one from a Noise Texture is evaluated per hit (no warning)."""
+    """A roughness from a texture the core does not evaluate (an IES
+    Texture without a profile) is named; one from a Noise Texture is
+    evaluated per hit (no warning)."""
     from lightcuts_addon.export.materials import convert_material
     mat, node = principled("Rough")
     ies = mat.node_tree.nodes.new('ShaderNodeTexIES')
