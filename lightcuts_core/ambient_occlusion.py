@@ -41,11 +41,18 @@ RAY_CHUNK = 1 << 20   # occlusion rays per Embree call (bounds the (R,3) tempora
 @dataclasses.dataclass
 class Occluder:
     """tracer: has ``occluded(origin (R,3), direction (R,3), tfar (R,)) ->
-    (R,) bool``; offset: metres the rays start off the surface (along the
-    geometric normal, on the ray's side)."""
+    (R,) bool`` (and ``intersect(origin, direction) -> raytrace.Hits``
+    for the Bevel); offset: metres the rays start off the surface (along the
+    geometric normal, on the ray's side). tri_vertices (T,3,3), tri_normals
+    (T,3,3), tri_object (T,) or None: the scene's, for the Bevel node's
+    hits on the point's own object (lightcuts_core/bevel.py; None: no Bevel
+    rays)."""
 
     tracer: object
     offset: float
+    tri_vertices: np.ndarray | None = None
+    tri_normals: np.ndarray | None = None
+    tri_object: np.ndarray | None = None
 
 
 def make_orthonormals(n: np.ndarray) -> tuple:

@@ -41,6 +41,7 @@ import math
 import numpy as np
 
 from . import ambient_occlusion as _ao
+from . import bevel as _bevel
 from . import ray_differentials as _ray_differentials
 from . import environment_texture as _environment
 from . import light_falloff as _light_falloff
@@ -139,6 +140,8 @@ class Context:
                  gradient_fn=None, textures=(), camera_to_world=None, window_fn=None, path=None,
                  triangles_fn=None, dP=None):
         self.n = int(n)
+        # (P,) the points' triangles (the Bevel's own object), or None
+        self.tri = None
         # (P,) Cycles' compact ray differential of position at each point
         # (sd->dP, metres: ray_differentials.py), or None (no camera ray)
         self.dP = dP
@@ -181,6 +184,7 @@ class Context:
                       self.window_fn, self.path, self.triangles_fn, self.dP)
         ctx.offset = offset if self.offset is None else self.offset + offset
         ctx.occluder = self.occluder
+        ctx.tri = self.tri
         return ctx
 
 
@@ -1428,6 +1432,32 @@ def _ambient_occlusion(ctx, args, p):
         ao = _ao.unoccluded_fraction(ctx.occluder, position, nrm, np.asarray(ctx.geo_normal, np.float64),
                                      dist, samples)
     return (colour * ao[:, None]).astype(np.float32), ao                        # Color = AO Color, AO
+
+
+@_op("bevel", 1)
+def _bevel_op(ctx, args, p):
+    """Bevel (svm_node_bevel): args radius, normal (None: unlinked); params
+    samples. The normal of the object's own surface within Radius
+    (bevel.bevel_normal, Cycles' svm_bevel: the node's samples as
+    stratified disk rays); with a Normal input N_in the output is
+    normalize(N_in + (N_bevel - sd->N)). sd->N (the shading normal on the
+    viewer's side) without an occluder (shadow rays, VPLs, export-time
+    emission: as Cycles' evaluations without KERNEL_FEATURE_NODE_RAYTRACE
+    or under its min_ray_pdf < 8 rule for diffuse bounces)."""
+    n = ctx.n
+    sd_n = viewer_side(ctx, np.asarray(ctx.normal, np.float32)).astype(np.float64)
+    occ = ctx.occluder
+    samples = int(p.get("samples", 4))
+    if occ is None or getattr(occ, "tri_normals", None) is None or ctx.tri is None:
+        bevel = sd_n
+    else:
+        bevel = _bevel.bevel_normal(occ, np.asarray(ctx.tri), np.asarray(ctx.position, np.float64), sd_n,
+                                    viewer_side(ctx, np.asarray(ctx.geo_normal, np.float32)), backfacing(ctx),
+                                    _f(args[0], n), samples).astype(np.float64)
+    if args[1] is not None:
+        bevel = _v(args[1], n).astype(np.float64) + (bevel - sd_n)                     # N_in + (N_bevel - sd->N)
+        bevel /= np.maximum(np.linalg.norm(bevel, axis=1, keepdims=True), 1e-30)
+    return bevel.astype(np.float32),
 
 
 @_op("tangent", 1)

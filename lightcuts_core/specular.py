@@ -396,7 +396,8 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
     Cycles carries them along specular and transparent continuations."""
     limits = (limits or PathLimits()).validate()
     # (the Ambient Occlusion node's rays at every hit: ambient_occlusion.py)
-    occluder = Occluder(tracer, max(float(offset), 1e-6))
+    occluder = Occluder(tracer, max(float(offset), 1e-6), scene.tri_vertices, scene.tri_normals,
+                        getattr(scene, "tri_object", None))
     n_samples = origin.shape[0]
     emission = np.zeros((n_samples, 3))
     background = np.zeros((n_samples, 3))

@@ -593,4 +593,5 @@ def _context(scene, hit: SurfaceHit, rows: np.ndarray, occluder=None) -> "shader
         triangles_fn=lambda: np.take(scene.tri_vertices, tri, axis=0),    # (P,3,3) (the Wireframe's)
         dP=None if hit.dP is None else np.asarray(hit.dP, np.float32)[rows])
     ctx.occluder = occluder
+    ctx.tri = tri
     return ctx

@@ -1247,6 +1247,13 @@ class ProgramBuilder:
                         {"samples": int(node.samples), "inside": bool(node.inside)}, varying=True)
         return reg + (1 if name == "AO" else 0)
 
+    def _n_ShaderNodeBevel(self, node, sock, name, feeds):
+        # Cycles svm_node_bevel: the normals of the object's own surface
+        # within Radius, rays traced per hit (lightcuts_core/bevel.py)
+        normal = self.input(node, "Normal", 'vector') if self.linked(node.inputs.get("Normal")) else None
+        return self.emit("bevel", [self.input(node, "Radius", 'float'), normal], {"samples": int(node.samples)},
+                         varying=True)
+
     def _n_ShaderNodeNormal(self, node, sock, name, feeds):
         # Cycles svm_node_normal: Normal = the node's unit direction (its Normal
         # output's value), Dot = direction . normalize(Normal input)
@@ -1297,7 +1304,7 @@ class ProgramBuilder:
 # so addon/bake.py does not bake them and their warning gives no bake hint
 # (Fresnel, Layer Weight, Camera Data: native here; kept for node groups)
 NOT_BAKEABLE = {'ShaderNodeLightPath', 'ShaderNodeFresnel', 'ShaderNodeLayerWeight', 'ShaderNodeAmbientOcclusion',
-                'ShaderNodeCameraData', 'ShaderNodeBevel', 'ShaderNodeWireframe', 'ShaderNodeLightFalloff'}
+                'ShaderNodeCameraData', 'ShaderNodeWireframe', 'ShaderNodeLightFalloff'}
 
 
 def _texture_mapping(node):

@@ -160,6 +160,12 @@ one variant per plane:
   differentials: the wire's width in pixels wherever it is seen) on planes
   of 6 x 6 quads: Size 1.5 px mixing two colours (plane 0), 3 px darkening
   the UV colour (plane 1);
+- ``bevel``: the Bevel node into the Diffuse BSDF's Normal, on each plane
+  and on a box standing on it (1.6 x 2.4 x 0.5 m, flat-shaded, an object of
+  its own, open at the bottom: the plane's bevel does not see it, as
+  Cycles' same-object rule):
+  Radius 0.1, 8 samples (plane 0); Radius 0.2, 16 samples with a tilted
+  Normal input (plane 1);
 - ``info_nodes``: the Info nodes on a mesh, every output (a vector's
   components each) weighted into the UV colour's channels: Hair Info and
   Point Info (plane 0), Particle Info and Volume Info (plane 1), which
@@ -212,7 +218,7 @@ import numpy as np
 import texture_scenes as ts
 
 # the kinds test_converters_cycles renders (and make_converter_refs.py makes)
-KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody", "tangent", "window", "noise_texture", "voronoi_texture", "wave_magic", "brick_texture", "procedural_bump", "texture_mapping", "gabor_texture", "bump_backface", "wavelength", "wireframe", "ambient_occlusion", "info_nodes", "wireframe_pixel", "environment_texture", "light_falloff", "sky_texture", "shader_to_rgb", "ies_texture")
+KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody", "tangent", "window", "noise_texture", "voronoi_texture", "wave_magic", "brick_texture", "procedural_bump", "texture_mapping", "gabor_texture", "bump_backface", "wavelength", "wireframe", "ambient_occlusion", "info_nodes", "wireframe_pixel", "environment_texture", "light_falloff", "sky_texture", "shader_to_rgb", "ies_texture", "bevel")
 BENT = ("normal_coords", "normal_node", "vector_transform", "camera_nodes", "fresnel", "backface", "tangent", "window",
         "bump_backface")   # the kinds on bent, tilted, smooth planes
 SAMPLES = 64   # Cycles samples per reference (pixel-centre sampling, suns: no noise but the AA filter's)
@@ -1308,6 +1314,43 @@ def _info_attributes(ob):
     mesh.color_attributes.new("color", "FLOAT_COLOR", "POINT").data.foreach_set("color", [0.9, 0.2, 0.1, 1.0] * n)
 
 
+def _bevel(nt, k):
+    """(the Bevel's Normal into the Diffuse BSDF's Normal; the colour the UV colour)."""
+    bsdf = next(n for n in nt.nodes if n.bl_idname == "ShaderNodeBsdfDiffuse")
+    node = nt.nodes.new("ShaderNodeBevel")
+    node.samples = (8, 16)[k]
+    node.inputs["Radius"].default_value = (0.1, 0.2)[k]
+    if k == 1:
+        geo = nt.nodes.new("ShaderNodeNewGeometry")
+        tilt = nt.nodes.new("ShaderNodeVectorMath")
+        tilt.operation = "ADD"
+        nt.links.new(geo.outputs["Normal"], tilt.inputs[0])
+        tilt.inputs[1].default_value = (0.25, -0.15, 0.0)
+        nt.links.new(tilt.outputs[0], node.inputs["Normal"])
+    nt.links.new(node.outputs["Normal"], bsdf.inputs["Normal"])
+    return _uv_colour(nt)
+
+
+def _bevel_boxes():
+    """A flat-shaded box (1.6 x 2.4 x 0.5 m) on each plane, with its material."""
+    for k, x in enumerate((-1.3, 1.3)):
+        sx, sy, sz = 0.8, 1.2, 0.5
+        verts = [(i * sx, j * sy, z) for z in (0.0, sz) for j in (-1, 1) for i in (-1, 1)]
+        # (open at the bottom: a bottom face would lie in the plane's z = 0)
+        faces = [(4, 5, 7, 6), (0, 1, 5, 4), (2, 6, 7, 3), (0, 4, 6, 2), (1, 3, 7, 5)]
+        me = bpy.data.meshes.new(f"BevelBox{k}")
+        me.from_pydata(verts, [], faces)
+        me.validate()
+        uv = me.uv_layers.new(name="UVMap")
+        for i, loop in enumerate(me.loops):
+            co = verts[loop.vertex_index]
+            uv.uv[i].vector = (0.5 + co[0] / 1.6 + 0.3 * co[2], 0.5 + co[1] / 2.4)
+        ob = bpy.data.objects.new(f"BevelBox{k}", me)
+        bpy.context.scene.collection.objects.link(ob)
+        ob.location = (x, 0.0, 0.0)
+        ob.data.materials.append(bpy.data.materials[f"bevel{k}"])
+
+
 def _ao_walls(scene):
     """A grey wall (2 x 0.6 m) standing across each plane at y = 0.6."""
     mat, nt, bsdf = ts._node_material("AOWall")
@@ -1528,7 +1571,7 @@ CHAINS = {"hue_sat": _hue_sat, "math": _math_chain, "vector_math": _vector_math,
           "light_falloff": _light_falloff,
           "sky_texture": _sky_texture,
           "shader_to_rgb": _shader_to_rgb,
-          "ies_texture": _ies_texture}
+          "ies_texture": _ies_texture, "bevel": _bevel}
 
 
 def build_scene(kind: str):
@@ -1538,6 +1581,8 @@ def build_scene(kind: str):
     _planes(scene, kind, CHAINS[kind])
     if kind == "ambient_occlusion":
         _ao_walls(scene)
+    if kind == "bevel":
+        _bevel_boxes()
     bpy.context.view_layer.update()
     return scene
 

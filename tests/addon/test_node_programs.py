@@ -33,12 +33,12 @@ def _convert(mat):
 # only Preetham is; a new IES Texture has no profile: named with its reason)
 UNSUPPORTED = ['ShaderNodeTexSky',
                # (named by the same path; a test each since the issue 13 audit)
-               'ShaderNodeTexIES', 'ShaderNodeBevel']
+               'ShaderNodeTexIES']
 
 
 # Of those, the nodes whose value depends on the ray or the view, which
 # addon/bake.py does not bake: their warning must not send the user to the bake
-RAY_DEPENDENT = {'ShaderNodeAmbientOcclusion', 'ShaderNodeBevel'}
+RAY_DEPENDENT = {'ShaderNodeAmbientOcclusion'}
 BAKE_HINT = "Render > Bake Lightcuts Procedurals bakes it"
 
 
@@ -116,6 +116,25 @@ def test_particle_info_on_particle_instances_is_named(addon):
     finally:
         for ob in (pebble, emitter):
             bpy.data.objects.remove(ob)
+
+
+def test_bevel_is_native(addon):
+    """The Bevel node is one bevel op (its Radius, Samples and the Normal
+    input when linked), evaluated per hit with rays
+    (lightcuts_core/bevel.py): no warning, nothing baked."""
+    mat, nt, bsdf = _material("Bevelled")
+    bevel = nt.nodes.new('ShaderNodeBevel')
+    bevel.samples = 6
+    bevel.inputs["Radius"].default_value = 0.07
+    nt.links.new(bevel.outputs["Normal"], bsdf.inputs["Normal"])
+    from lightcuts_addon.export.nodes import TextureTable, bake_sources, build_program
+    ops = [op for op in build_program(mat, TextureTable())[0].ops if op.kind == "bevel"]
+    assert len(ops) == 1 and np.allclose(ops[0].args[0], [0.07]) and ops[0].args[1] is None
+    assert ops[0].params == {"samples": 6}
+    assert _convert(mat)[1] == [] and bake_sources(mat) == []
+    nt.links.new(nt.nodes.new('ShaderNodeNewGeometry').outputs["Normal"], bevel.inputs["Normal"])
+    ops = [op for op in build_program(mat, TextureTable())[0].ops if op.kind == "bevel"]
+    assert len(ops) == 1 and isinstance(ops[0].args[1], int)
 
 
 def test_wireframe_is_native_and_its_pixel_size_named_where_no_camera_ray_reaches(addon):

@@ -436,15 +436,18 @@ def test_preview_warns_about_the_previewed_material_only(addon, empty_scene):
     from lightcuts_addon import engine
     mat = diffuse_material("Mine", (0.2, 0.5, 0.9))
     nodes = mat.node_tree.nodes
-    math_node = nodes.new('ShaderNodeMath')
-    # (Bevel: not evaluated natively; Ambient Occlusion is native since 63a9c32)
-    mat.node_tree.links.new(nodes.new('ShaderNodeBevel').outputs["Normal"], math_node.inputs[0])
-    mat.node_tree.links.new(math_node.outputs[0], nodes["Diffuse BSDF"].inputs["Color"])
+    # (a Toon BSDF: not supported, rendered as grey diffuse; Ambient Occlusion
+    # is native since 63a9c32, Bevel since session 17)
+    add = nodes.new('ShaderNodeAddShader')
+    mat.node_tree.links.new(nodes["Diffuse BSDF"].outputs[0], add.inputs[0])
+    mat.node_tree.links.new(nodes.new('ShaderNodeBsdfToon').outputs[0], add.inputs[1])
+    output = next(n for n in nodes if n.bl_idname == 'ShaderNodeOutputMaterial')
+    mat.node_tree.links.new(add.outputs[0], output.inputs["Surface"])
     engine.LAST_RENDER.clear()
     mat.asset_generate_preview()
     warned = [m for level, m in engine.LAST_RENDER["reports"] if level == 'WARNING']
     assert warned and all(m.startswith("Material 'Mine'") for m in warned), warned
-    assert any("ShaderNodeBevel" in m for m in warned), warned
+    assert any("ShaderNodeBsdfToon" in m for m in warned), warned
 
 
 def test_camera_view_of_a_panoramic_camera_renders_and_says_so(addon, empty_scene):
