@@ -307,6 +307,11 @@ def export_lights(depsgraph, light_budget: int, seed: int):
             what = f"power {power:g} W" if not power > 0 else f"colour {tuple(round(c, 4) for c in colour)}"
             warnings.append(f"Light {name}: skipped, {what} (only positive light is supported)")
             continue
+        if not math.isfinite(power * float(colour.max())):
+            # (an infinite Power, e.g. from a driver: else the core names only 'omni_intensity (0, 0)')
+            warnings.append(f"Light {name}: skipped, power {power:g} W is infinite (only finite light is "
+                            "supported)")
+            continue
         if np.any(colour < 0):
             warnings.append(f"Light {name}: negative colour channels clamped to 0")
             colour = np.maximum(colour, 0.0)

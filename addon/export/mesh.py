@@ -20,6 +20,7 @@ import math
 
 import numpy as np
 from lightcuts_core.shader_nodes import OBJECT_INFO, OBJECT_MATRIX
+from lightcuts_core.scene import MAX_COORDINATE
 
 GEOMETRY_TYPES = {'MESH', 'CURVE', 'SURFACE', 'FONT', 'META'}
 # Objects with nothing to draw: no warning.
@@ -357,14 +358,26 @@ def assemble(raws: list, matrices: np.ndarray | None = None):
         if name.startswith("tangent:"):
             _normalise_rows(tri_attrs[name][..., :3])
 
-    lo = np.array([world_pos[:, k].min() for k in range(3)])
-    hi = np.array([world_pos[:, k].max() for k in range(3)])
-    diag2 = max(float(np.sum((hi - lo) ** 2)), 1e-24)
-    cross = _cross(vertices[:, 1] - vertices[:, 0], vertices[:, 2] - vertices[:, 0])
-    area2 = np.einsum("ij,ij->i", cross, cross)  # (2 area)^2
-    keep = area2 > (1e-12 * diag2) ** 2
-    degenerate = int(keep.size - np.count_nonzero(keep))
-    if degenerate:
+    # A position that is NaN, infinite or beyond MAX_COORDINATE (a driver,
+    # a modifier; Blender stores inf as FLT_MAX: export_meshes warns naming
+    # the object) drops its triangles; the batch's diagonal is over the
+    # usable positions only (before: one NaN made it NaN, so that every
+    # triangle of the batch failed the area test and was dropped).
+    finite_pos = usable_positions(world_pos)  # (V,)
+    bounded = world_pos if finite_pos.all() else world_pos[finite_pos]
+    with np.errstate(over="ignore", invalid="ignore"):
+        if bounded.shape[0]:
+            lo = bounded.min(axis=0).astype(np.float64)
+            hi = bounded.max(axis=0).astype(np.float64)
+            diag2 = max(float(np.sum((hi - lo) ** 2)), 1e-24)
+        else:
+            diag2 = 1e-24
+        cross = _cross(vertices[:, 1] - vertices[:, 0], vertices[:, 2] - vertices[:, 0])
+        area2 = np.einsum("ij,ij->i", cross, cross)  # (2 area)^2
+    finite_tri = usable_positions(vertices.reshape(-1, 3)).reshape(-1, 3).all(axis=1)  # (T,)
+    keep = finite_tri & (area2 > (1e-12 * diag2) ** 2)
+    degenerate = int(np.count_nonzero(finite_tri) - np.count_nonzero(keep))  # (zero-area ones only)
+    if not keep.all():
         vertices, normals = vertices[keep], normals[keep]
         slot, mesh_index = slot[keep], mesh_index[keep]
         tri_attrs = {k: v[keep] for k, v in tri_attrs.items()}
@@ -372,6 +385,12 @@ def assemble(raws: list, matrices: np.ndarray | None = None):
     normals = np.ascontiguousarray(normals)
     _normalise_normals(vertices, normals)
     return vertices, normals, slot.astype(np.int32), mesh_index, degenerate, tri_attrs
+
+
+def usable_positions(positions: np.ndarray) -> np.ndarray:
+    """(N,3) positions -> (N,) bool: every coordinate finite and within
+    +-MAX_COORDINATE (the core's Scene.validate bound; NaN compares false)."""
+    return (np.abs(positions) <= MAX_COORDINATE).all(axis=1)
 
 
 def _normalise_rows(v: np.ndarray) -> None:
@@ -465,6 +484,7 @@ def export_meshes(depsgraph, material_table, extra_attributes=()) -> MeshExport:
     warnings: list[str] = []
     warned: set = set()
     cache: dict = {}  # geometry key -> LocalMesh or None
+    non_finite: dict = {}  # geometry key -> number of NaN / infinite positions
     groups: dict = {}  # geometry key -> [matrices], [slot maps]
     slot_maps: dict = {}
     objects: dict = {}  # object name -> (index, pass index)
@@ -520,6 +540,14 @@ def export_meshes(depsgraph, material_table, extra_attributes=()) -> MeshExport:
                     ob.to_mesh_clear()
         if cache[key] is None:
             continue
+        bad = non_finite.get(key)
+        if bad is None:
+            bad = non_finite[key] = int(np.count_nonzero(~usable_positions(cache[key].positions)))
+        if bad and ("nan_vertex", name) not in warned:
+            warned.add(("nan_vertex", name))
+            warnings.append(f"Object '{name}': {bad} vertex position{'s are' if bad > 1 else ' is'} NaN, "
+                            f"infinite or beyond {MAX_COORDINATE:.0e} m (a driver or modifier?); the faces "
+                            "using them are skipped")
         for miss in cache[key].missing:
             if ("attr", name, miss) not in warned:
                 warned.add(("attr", name, miss))

@@ -1,0 +1,81 @@
+"""Values a driver or a modifier can produce, found by the audit of
+docs/RELIABILITY.md: each renders what can be rendered, with a warning
+naming the object, never an error about something else and never a
+silently different image. Through the bpy module (headless)."""
+
+import bpy
+import numpy as np
+import pytest
+
+from blender_scenes import add_point_light, basic_scene, render_lightcuts
+
+
+def _warnings(record):
+    return [m for level, m in record["reports"] if level == 'WARNING']
+
+
+def _triangles_without(mesh, vertex):
+    """Blender's own tessellation (RNA loop_triangles): the triangles that
+    do not use ``vertex``."""
+    mesh.calc_loop_triangles()
+    return sum(1 for t in mesh.loop_triangles if vertex not in t.vertices[:])
+
+
+@pytest.mark.parametrize("value", [float("nan"), float("inf"), -1e30])
+def test_bad_vertex_position_drops_its_faces_only(empty_scene, capfd, value):
+    """One vertex of the box NaN, infinite (Blender stores FLT_MAX) or
+    beyond the core's MAX_COORDINATE. Before: NaN made the batch's diagonal
+    NaN, so every triangle failed the zero-area test ('Nothing to render:
+    the scene has no visible mesh...', with the floor in view); FLT_MAX made
+    the floor's triangles 'degenerate' and the core refused the scene
+    ('tri_vertices: coordinate 3.4e+38 at index (0, 2, 0)'). Now the faces
+    using that vertex are dropped, with a warning naming the object."""
+    floor, box = basic_scene(empty_scene)
+    box.data.vertices[0].co = (value, 0.0, 0.0)
+    expected = _triangles_without(floor.data, -1) + _triangles_without(box.data, 0)
+    record, message = render_lightcuts(expect_error=True)
+    out, err = capfd.readouterr()
+    assert message is None and record["error"] is None, message
+    assert "Traceback" not in out + err and "RuntimeWarning" not in err, err
+    warnings = _warnings(record)
+    assert any("'Box'" in m and "NaN, infinite" in m for m in warnings), warnings
+    assert not any("degenerate" in m for m in warnings), warnings
+    assert record["scene"].n_triangles == expected
+    assert np.isfinite(record["result"].radiance).all()
+
+
+def test_bad_vertex_same_image_as_without_those_triangles(empty_scene):
+    """The image with a NaN vertex equals the image of a mesh made of
+    Blender's own triangles of that mesh (RNA loop_triangles) without the
+    ones using that vertex: nothing else changes (a quad keeps its half
+    that does not use it, as Blender tessellates it)."""
+    floor, box = basic_scene(empty_scene)
+    box.data.vertices[0].co = (float("nan"), 0.0, 0.0)
+    bad = render_lightcuts()["result"].radiance.copy()
+    me = box.data
+    me.calc_loop_triangles()
+    verts = [tuple(v.co) if i else (0.0, 0.0, 0.0) for i, v in enumerate(me.vertices)]
+    tris = [t.vertices[:] for t in me.loop_triangles if 0 not in t.vertices[:]]
+    assert 0 < len(tris) < len(me.loop_triangles)
+    clean = bpy.data.meshes.new("BoxTriangles")
+    clean.from_pydata(verts, [], tris)
+    clean.update()
+    box.data = clean
+    good = render_lightcuts()["result"].radiance
+    np.testing.assert_array_equal(bad, good)
+
+
+def test_infinite_light_power_is_named_and_skipped(empty_scene, capfd):
+    """An infinite Power (before: 'Invalid scene: omni_intensity: non-finite
+    value (NaN or inf) at index (0, 0)', the frame failed without naming
+    the light): the light is skipped with a warning naming it, the others
+    render."""
+    basic_scene(empty_scene)
+    bad = add_point_light(empty_scene, name="Runaway")
+    bad.data.energy = float("inf")
+    record, message = render_lightcuts(expect_error=True)
+    out, err = capfd.readouterr()
+    assert message is None and record["error"] is None, message
+    assert "Traceback" not in out + err
+    assert any("'Runaway'" in m and "infinite" in m for m in _warnings(record)), _warnings(record)
+    assert record["scene"].n_lights == 1
