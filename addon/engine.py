@@ -345,7 +345,8 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
         self._write_metadata()
         stats = result.stats
         cut = _cut_mean(result)
-        if settings.indirect and not stats.vpls:
+        if settings.indirect and not stats.vpls and not getattr(result, "cancelled", False):
+            # (a render stopped in its VPL tracing has none either: not this warning)
             self._report('WARNING', "Indirect Light: no light particle hit a lit diffuse surface, "
                                     "so there are no VPLs and the image has direct light only")
         LAST_RENDER.update(result=result, stats=stats, cancelled=bool(getattr(result, "cancelled", False)),

@@ -79,3 +79,24 @@ def test_infinite_light_power_is_named_and_skipped(empty_scene, capfd):
     assert "Traceback" not in out + err
     assert any("'Runaway'" in m and "infinite" in m for m in _warnings(record)), _warnings(record)
     assert record["scene"].n_lights == 1
+
+
+def test_vpl_tracing_stopped_is_not_reported_as_no_vpls(empty_scene, monkeypatch):
+    """Esc / SIGTERM while the VPLs are traced: the render is cancelled with
+    no VPLs. Before: the engine also warned 'no light particle hit a lit
+    diffuse surface, so there are no VPLs' (seen with lightcuts-render and a
+    4,194,304 VPL budget stopped by SIGTERM), which is false."""
+    from lightcuts_addon import engine
+    basic_scene(empty_scene)
+    empty_scene.lightcuts.use_indirect = True
+    empty_scene.lightcuts.use_visibility_grid = False
+    calls = []
+
+    def test_break(self):
+        calls.append(1)
+        return len(calls) > 1  # (after the export's check: the first check in the VPL tracing)
+
+    monkeypatch.setattr(engine.LightcutsRenderEngine, "cancel_requested", test_break)
+    record = render_lightcuts(empty_scene)
+    assert record["cancelled"] and record["result"].stats.vpls == 0
+    assert not any("no VPLs" in m for m in _warnings(record)), _warnings(record)
