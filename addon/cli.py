@@ -257,6 +257,8 @@ def render_frames(args) -> int:
     from lightcuts_addon import engine
 
     blend = os.path.abspath(args.blend)
+    if os.path.isdir(blend):
+        return _fail(f"{args.blend}: is a folder, expected a .blend file")
     if not os.path.isfile(blend):
         return _fail(f"{args.blend}: no such file")
     out_dir = os.path.abspath(args.output)

@@ -1,7 +1,11 @@
-"""Values a driver or a modifier can produce, found by the audit of
-docs/RELIABILITY.md: each renders what can be rendered, with a warning
-naming the object, never an error about something else and never a
-silently different image. Through the bpy module (headless)."""
+"""The failures found by the audit of docs/RELIABILITY.md, each a test
+that fails before its fix: values a driver or a modifier can produce
+(each renders what can be rendered, with a warning naming the object,
+never an error about something else nor a silently different image), a
+cancelled VPL set-up, and lightcuts-render's messages. Through the bpy
+module (headless) and the CLI."""
+
+import os
 
 import bpy
 import numpy as np
@@ -100,3 +104,17 @@ def test_vpl_tracing_stopped_is_not_reported_as_no_vpls(empty_scene, monkeypatch
     record = render_lightcuts(empty_scene)
     assert record["cancelled"] and record["result"].stats.vpls == 0
     assert not any("no VPLs" in m for m in _warnings(record)), _warnings(record)
+
+
+def test_cli_blend_argument_a_folder_is_named_as_one(tmp_path):
+    """lightcuts-render FOLDER -o OUT: exit 2 and a message saying it is a
+    folder (before: 'FOLDER: no such file', with the folder there), nothing
+    written."""
+    import subprocess
+    from test_cli import cli_command
+    out = tmp_path / "out"
+    proc = subprocess.run(cli_command() + [str(tmp_path), "-o", str(out)], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert "is a folder, expected a .blend file" in proc.stderr and "Traceback" not in proc.stderr
+    assert not out.exists() or os.listdir(out) == []
