@@ -184,7 +184,9 @@ def _level(points, point_ids, k, scene, tracer, tri_normal_geo, surface_points, 
         hits = tracer.intersect(origin, direction)
         near = (hits.tri >= 0) & np.isfinite(hits.t) & (travelled - offset + hits.t < d_min)
         hits.tri[~near] = -1
-        hit, y, surf = surface_points(scene, tri_normal_geo, origin, direction, hits)
+        # (a cosine bounce's pdf cos / pi < 8: Cycles' Bevel is sd->N there, min_ray_pdf)
+        hit, y, surf = surface_points(scene, tri_normal_geo, origin, direction, hits,
+                                      min_ray_pdf=np.zeros(origin.shape[0]))
         if hit.size == 0:
             break
         d = travelled[hit] + hits.t[hit].astype(np.float64)              # |y - x|

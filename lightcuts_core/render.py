@@ -517,7 +517,8 @@ def pixel_footprint(scene: Scene, t: np.ndarray, direction: np.ndarray, geo_norm
 
 
 def surface_points(scene: Scene, tri_normal_geo: np.ndarray, origin, direction, hits,
-                   alpha_floor: np.ndarray | None = None, path=None, occluder=None, dP=None) -> tuple:
+                   alpha_floor: np.ndarray | None = None, path=None, occluder=None, dP=None,
+                   min_ray_pdf=None) -> tuple:
     """ShadingPoints for the rays that hit, their materials evaluated at the
     hits (surface.evaluate_surface). alpha_floor (R,) or None: the rays'
     glossy-lobe alpha floor (Filter Glossy, specular.py). path: the rays'
@@ -525,6 +526,7 @@ def surface_points(scene: Scene, tri_normal_geo: np.ndarray, origin, direction, 
     Ray Length then the hit's t). occluder: an ambient_occlusion.Occluder
     for the Ambient Occlusion node's rays (None: AO 1). dP (R,) or None: the
     rays' compact differential of position at their hits (ray_differentials.py).
+    min_ray_pdf (R,) or None: Cycles' min_ray_pdf of the rays' paths (the Bevel's rule).
     Returns (hit index (P,), points, SurfaceSample of the hits)."""
     hit = np.flatnonzero(hits.tri >= 0)
     tri = hits.tri[hit]
@@ -542,7 +544,8 @@ def surface_points(scene: Scene, tri_normal_geo: np.ndarray, origin, direction, 
         alpha_floor=None if alpha_floor is None else np.asarray(alpha_floor)[hit],
         path=(path_state.PathState.camera(hit.size, np.asarray(hits.t, np.float32)[hit]) if path is None
               else path.take(hit)),
-        dP=None if dP is None else np.asarray(dP, np.float32)[hit]), occluder=occluder)
+        dP=None if dP is None else np.asarray(dP, np.float32)[hit],
+        min_ray_pdf=None if min_ray_pdf is None else np.asarray(min_ray_pdf)[hit]), occluder=occluder)
     smooth_n = shading_n
     mapped = surface.normal is not smooth_n and bool(np.any(surface.normal != smooth_n))
     shading_n = surface.normal

@@ -142,6 +142,8 @@ class Context:
         self.n = int(n)
         # (P,) the points' triangles (the Bevel's own object), or None
         self.tri = None
+        # (P,) Cycles' min_ray_pdf of the points' paths (the Bevel's rule), or None (inf)
+        self.min_ray_pdf = None
         # (P,) Cycles' compact ray differential of position at each point
         # (sd->dP, metres: ray_differentials.py), or None (no camera ray)
         self.dP = dP
@@ -185,6 +187,7 @@ class Context:
         ctx.offset = offset if self.offset is None else self.offset + offset
         ctx.occluder = self.occluder
         ctx.tri = self.tri
+        ctx.min_ray_pdf = self.min_ray_pdf
         return ctx
 
 
@@ -1443,7 +1446,9 @@ def _bevel_op(ctx, args, p):
     normalize(N_in + (N_bevel - sd->N)). sd->N (the shading normal on the
     viewer's side) without an occluder (shadow rays, VPLs, export-time
     emission: as Cycles' evaluations without KERNEL_FEATURE_NODE_RAYTRACE
-    or under its min_ray_pdf < 8 rule for diffuse bounces)."""
+    or under its min_ray_pdf < 8 rule for diffuse bounces) and at the
+    points whose path's min_ray_pdf (ctx.min_ray_pdf) is below 8 (svm_bevel:
+    "don't bevel for blurry indirect rays")."""
     n = ctx.n
     sd_n = viewer_side(ctx, np.asarray(ctx.normal, np.float32)).astype(np.float64)
     occ = ctx.occluder
@@ -1451,9 +1456,12 @@ def _bevel_op(ctx, args, p):
     if occ is None or getattr(occ, "tri_normals", None) is None or ctx.tri is None:
         bevel = sd_n
     else:
+        radius = _f(args[0], n).astype(np.float64)
+        if ctx.min_ray_pdf is not None:
+            radius = np.where(np.asarray(ctx.min_ray_pdf) < 8.0, 0.0, radius)       # min_ray_pdf < 8: sd->N
         bevel = _bevel.bevel_normal(occ, np.asarray(ctx.tri), np.asarray(ctx.position, np.float64), sd_n,
                                     viewer_side(ctx, np.asarray(ctx.geo_normal, np.float32)), backfacing(ctx),
-                                    _f(args[0], n), samples).astype(np.float64)
+                                    radius, samples).astype(np.float64)
     if args[1] is not None:
         bevel = _v(args[1], n).astype(np.float64) + (bevel - sd_n)                     # N_in + (N_bevel - sd->N)
         bevel /= np.maximum(np.linalg.norm(bevel, axis=1, keepdims=True), 1e-30)

@@ -523,10 +523,10 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
         ray_dp = None if travelled is None else dp0 + dd * (travelled + np.where(np.isfinite(hits.t), hits.t, 0.0))
         if floor.any():
             hit, points, surf = surface_points(scene, tri_normal_geo, org, dirn, hits, alpha_floor=floor,
-                                               path=state, occluder=occluder, dP=ray_dp)
+                                               path=state, occluder=occluder, dP=ray_dp, min_ray_pdf=min_pdf)
         else:
             hit, points, surf = surface_points(scene, tri_normal_geo, org, dirn, hits, path=state,
-                                               occluder=occluder, dP=ray_dp)
+                                               occluder=occluder, dP=ray_dp, min_ray_pdf=min_pdf)
         if camera:
             first = (sample[hit], hits.tri[hit], points)
         if hit.size == 0:

@@ -125,6 +125,10 @@ class SurfaceHit:
     # the hits (sd->dP, metres; ray_differentials.py), for the Wireframe's
     # Pixel Size; None: rays without a camera behind them
     dP: np.ndarray | None = None
+    # (P,) float64 or None: Cycles' min_ray_pdf of the rays' paths (the least
+    # pdf of their glossy rays; inf from the camera and mirrors), for the
+    # Bevel's rule (svm_bevel: none below 8); None: inf
+    min_ray_pdf: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.tri.shape[0])
@@ -594,4 +598,5 @@ def _context(scene, hit: SurfaceHit, rows: np.ndarray, occluder=None) -> "shader
         dP=None if hit.dP is None else np.asarray(hit.dP, np.float32)[rows])
     ctx.occluder = occluder
     ctx.tri = tri
+    ctx.min_ray_pdf = None if hit.min_ray_pdf is None else np.asarray(hit.min_ray_pdf)[rows]
     return ctx

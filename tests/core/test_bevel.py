@@ -121,6 +121,12 @@ def test_backfacing_and_the_normal_input():
     np.testing.assert_allclose(sn.OPS["bevel"].fn(ctx(None), [[0.3], None], {"samples": 8})[0], UP[None], atol=0)
     # radius 0: sd->N
     np.testing.assert_allclose(sn.OPS["bevel"].fn(ctx(occ), [[0.0], None], {"samples": 8})[0], UP[None], atol=0)
+    # after a blurry glossy bounce (the path's min_ray_pdf < 8): sd->N; from a mirror or the camera: bevelled
+    c = ctx(occ)
+    c.min_ray_pdf = np.array([7.9])
+    np.testing.assert_allclose(sn.OPS["bevel"].fn(c, [[0.3], None], {"samples": 64})[0], UP[None], atol=0)
+    c.min_ray_pdf = np.array([np.inf])
+    np.testing.assert_allclose(sn.OPS["bevel"].fn(c, [[0.3], None], {"samples": 64})[0], front, atol=1e-6)
 
 
 @pytest.mark.parametrize("block", [False, True])

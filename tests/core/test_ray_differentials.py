@@ -54,13 +54,15 @@ def test_camera_hits_get_dP_of_their_distance():
 
     def recording(scene_, geo, org, dirn, hits, **kw):
         if not seen:
-            seen.append((np.asarray(org, np.float64) + dirn * hits.t[:, None], hits.tri >= 0, kw.get("dP")))
+            seen.append((np.asarray(org, np.float64) + dirn * hits.t[:, None], hits.tri >= 0, kw.get("dP"),
+                         kw.get("min_ray_pdf")))
         return surface_points(scene_, geo, org, dirn, hits, **kw)
 
     tracer = Tracer(scene.tri_vertices)
     trace_camera_paths(scene, tracer, face_normals(scene.tri_vertices), origin, direction, recording,
                        differentials=diffs)
-    position, hit, dp = seen[0]
+    position, hit, dp, min_pdf = seen[0]
+    assert np.all(min_pdf == np.inf)      # (Cycles' min_ray_pdf from the camera: the Bevel's rule)
     assert hit.sum() > 100 and dp is not None
     distance = np.linalg.norm(position[hit] - origin[hit], axis=1)
     np.testing.assert_allclose(dp[hit], diffs[0][hit] + diffs[1][hit] * distance, rtol=1e-5)
