@@ -41,10 +41,19 @@ under the world only):
   difference is below a pixel). Rays that escape (camera, mirrors, glass)
   see the map itself, looked up as Cycles does (Linear or Closest, the
   node's interpolation; Scene.world_env_*).
-- Anything else -- a Sky Texture, another projection, a linked Strength, a
-  Mix Shader -- becomes a warning naming the node, and the sky is the mean
-  colour (the image's mean for an Environment Texture with a loaded image,
-  else the socket's default colour) x strength.
+- Any other graph (a Sky Texture, a Gradient / Noise, another projection,
+  a Mix Shader of two backgrounds, a linked Strength, Light Path...): the
+  surfaces' node program (addon/export/nodes.py, lightcuts_core.
+  shader_nodes; Background = Emission) evaluated at the texel centres of a
+  1024 x 512 equirectangular map (GRAPH_MAP_WIDTH: Cycles' default world
+  importance-map resolution), with Cycles' background shader data
+  (shader_setup_from_background: P = D, N = Ng = wi = -D; _world_context),
+  then as an Environment Texture's map (identity lookup, Linear). A graph
+  that reads Light Path is tabulated twice: camera rays see its camera-ray
+  value, the lights take its PATH_RAY_EMISSION value (Cycles' background
+  light). A constant graph is a uniform sky. The nodes it cannot evaluate
+  (a Sky Texture other than Preetham, Texture Coordinate's Camera /
+  Window) are named by nodes.py and take the socket's own value.
 - Uniform light: ``lightcuts_core.conversions.uniform_sky_to_directional``
   over the whole sphere (``budget`` directions, each L * 4 pi / budget W/m^2),
   so a plane gets pi L from its upper hemisphere. Strength 0 or a black
@@ -122,36 +131,6 @@ def _image_pixels(image, label, warnings):
                                 f"supported for byte images: decoded as sRGB")
             rgb = _srgb_to_linear(rgb)
     return np.ascontiguousarray(rgb, np.float32)
-
-
-def _image_mean(image):
-    """Mean RGB of an image's pixels (linear), or None when it has none loaded."""
-    px = _image_pixels(image, "", [])
-    return None if px is None else px.reshape(-1, 3).mean(0).astype(np.float64)
-
-
-def _fallback_colour(socket, node, label, warnings):
-    """Mean colour of an unsupported linked Color input, with a warning."""
-    if node.bl_idname == "ShaderNodeTexEnvironment" and node.image is not None:
-        mean = _image_mean(node.image)
-        if mean is not None:
-            warnings.append(f"World: {label} comes from Environment Texture '{node.name}' "
-                            f"('{node.image.name}'), not supported: using its mean colour "
-                            f"({mean[0]:.4g}, {mean[1]:.4g}, {mean[2]:.4g}) as a uniform sky")
-            return mean
-    mean = np.array(socket.default_value[:3], np.float64)
-    warnings.append(f"World: {label} comes from node '{node.name}' ({node.bl_idname}), not supported: "
-                    f"using the socket's colour ({mean[0]:.4g}, {mean[1]:.4g}, {mean[2]:.4g})")
-    return mean
-
-
-def _colour_input(socket, label, warnings):
-    """Value of a Color input: its default, or an approximation with a
-    warning when it is linked."""
-    node, _ = _follow(socket)
-    if node is None:
-        return np.array(socket.default_value[:3], np.float64)
-    return _fallback_colour(socket, node, label, warnings)
 
 
 def _multiply_node(node):
@@ -301,13 +280,104 @@ def _environment(socket, label, warnings, world_name=""):
             "node": node}
 
 
-def _float_input(socket, label, warnings):
-    node, _ = _follow(socket)
-    value = float(socket.default_value)
-    if node is not None:
-        warnings.append(f"World: {label} comes from node '{node.name}' ({node.bl_idname}), not supported: "
-                        f"using {value:.4g}")
-    return value
+# The tabulated map of a world node graph: 1024 x 512 pixels, the default
+# resolution of Cycles' own importance map of a world (World > Settings >
+# Map Resolution 1024, a 2:1 equirectangular map): the same directions at
+# which Cycles tabulates such a graph for its background light.
+GRAPH_MAP_WIDTH = 1024
+
+
+def graph_directions(height: int, width: int) -> np.ndarray:
+    """(H*W,3) float32 the world directions of an equirectangular map's texel
+    centres (u, v) = ((j + 0.5) / W, 1 - (i + 0.5) / H), row 0 at the top:
+    the points background_radiance's Linear lookup interpolates between,
+    so the map equals the graph exactly there."""
+    u = (np.arange(width) + 0.5) / width
+    v = 1.0 - (np.arange(height) + 0.5) / height
+    uu, vv = np.meshgrid(u, v)
+    return envmap.uv_to_direction(uu, vv).reshape(-1, 3).astype(np.float32)
+
+
+def _world_builder_class():
+    """ProgramBuilder with the world's own shader: Background = Emission
+    (Cycles' background closure: Color x Strength, svm_node_emission_weight)."""
+    from . import nodes
+
+    class WorldProgramBuilder(nodes.ProgramBuilder):
+        def _n_ShaderNodeBackground(self, node, sock, name, feeds):
+            return self.emit("emission", [self.input(node, "Color", 'vector'),
+                                          self.input(node, "Strength", 'float')])
+
+        def _n_ShaderNodeTexCoord(self, node, sock, name, feeds):
+            # (_world_context) Reflection = sd->wi = -D (NODE_GEOM_I in the
+            # background); Camera and Window are of the camera's position
+            # (svm_node_tex_coord with ray_P): not here
+            if name == "Reflection":
+                return self.emit("geometry", [], {"which": "incoming"}, varying=True)
+            if name in ("Camera", "Window"):
+                return self._unsupported(node, feeds, f"output '{name}' (in the world)")
+            return super()._n_ShaderNodeTexCoord(node, sock, name, feeds)
+    return WorldProgramBuilder
+
+
+def _world_context(direction, textures, path):
+    """The shader_nodes.Context of background rays along ``direction`` (P,3):
+    Cycles' shader_setup_from_background (kernel/geom/shader_data.h):
+    P = D, N = Ng = I = -D, no object. So the Texture Coordinate's
+    Generated and Object = D (TextureCoordinateNode::compile: NODE_GEOM_P in
+    the background; NODE_TEXCO_OBJECT of sd->P without an object), its Normal
+    = sd->N = -D, Reflection = I = -D; Geometry Position D, Normal -D,
+    Incoming -D; UV and attributes 0 (no mesh)."""
+    from lightcuts_core import shader_nodes
+    d = np.ascontiguousarray(direction, np.float32)
+    back = np.ascontiguousarray(-d)
+    attrs = {"generated": d, "object": d, "object_normal": back}
+    return shader_nodes.Context(d.shape[0], d, back, back, back, None, lambda name: attrs.get(name),
+                                textures=textures, path=path)
+
+
+def _graph_map(world, output, warnings):
+    """The world's node graph from ``output``'s Surface, evaluated with the
+    surfaces' node program (addon/export/nodes.py, lightcuts_core.
+    shader_nodes) at the texel centres of a GRAPH_MAP_WIDTH x /2 map:
+    dict(image (H,W,3) what camera rays see, light (H,W,3) or None: the map
+    of the lighting paths when the graph reads Light Path), or None when the
+    program cannot be built."""
+    from lightcuts_core import path_state, shader_nodes
+    from . import nodes
+    textures = nodes.TextureTable()
+    builder = _world_builder_class()(textures, None)
+    surface = builder.follow(output.inputs["Surface"])[0]
+    for problem in builder.problems + textures.warnings:
+        problem = problem.replace(" (Render > Bake Lightcuts Procedurals bakes it)", "")
+        warnings.append(f"World '{world.name}': {problem}")
+    if surface is None:
+        return None
+    program = shader_nodes.Program(builder.ops, builder.n, surface, sorted(builder.attributes),
+                                   sorted(builder.texture_ids)).check()
+    width = GRAPH_MAP_WIDTH
+    height = width // 2
+    direction = graph_directions(height, width)
+    reads_path = any(op.kind == "light_path" for op in program.ops)
+
+    def tabulate(path):
+        ctx = _world_context(direction, textures.textures, path)
+        terms = shader_nodes.evaluate(program, ctx)
+        return np.ascontiguousarray(terms.emission.reshape(height, width, 3), np.float32)
+
+    n = direction.shape[0]
+    # camera rays: PATH_RAY_CAMERA (integrator_eval_background of a camera ray)
+    seen = tabulate(path_state.PathState.camera(n))
+    light = None
+    if reads_path:
+        # the background as a light (light/sample.h light_sample_shader_eval,
+        # the importance map: PATH_RAY_EMISSION, one bounce further)
+        light = tabulate(path_state.PathState.emission(n))
+        warnings.append(f"World '{world.name}': the graph reads Light Path: camera rays see its camera-ray "
+                        f"value and the world's light is its value for light emission (PATH_RAY_EMISSION); "
+                        f"rays escaping after a mirror, glossy or glass bounce see the camera-ray value too "
+                        f"(Cycles: that of their own ray kind)")
+    return {"image": seen, "light": light}
 
 
 def world_light(world):
@@ -330,28 +400,37 @@ def world_light(world):
         return np.zeros(3), None, warnings
     if node.bl_idname in ("ShaderNodeBackground", "ShaderNodeEmission"):
         label = f"'{node.name}' Color"
-        env = _environment(node.inputs["Color"], label, warnings, world.name)
-        strength = _float_input(node.inputs["Strength"], f"'{node.name}' Strength", warnings)
-        if env is not None:
+        # an Environment Texture this file maps itself (its own pixels, a
+        # rotation): the map at the image's resolution; anything it would
+        # warn about goes through the node program instead
+        env_warnings: list[str] = []
+        env = _environment(node.inputs["Color"], label, env_warnings, world.name)
+        if env is not None and not env_warnings and not node.inputs["Strength"].is_linked:
+            strength = float(node.inputs["Strength"].default_value)
             env["scale"] = np.maximum(env["multiplier"] * max(strength, 0.0), 0.0)
             env["rotation"] = env["lookup"].T
             return None, env, warnings
-        colour = _colour_input(node.inputs["Color"], label, warnings)
-        return np.maximum(colour * strength, 0.0), None, warnings
-    # unsupported shader: look for a Background node to take its colour from
-    bg = next((n for n in tree.nodes if n.bl_idname == "ShaderNodeBackground"), None)
-    if bg is not None:
-        colour = np.array(bg.inputs["Color"].default_value[:3], np.float64)
-        strength = float(bg.inputs["Strength"].default_value)
-        warnings.append(f"World: surface shader '{node.name}' ({node.bl_idname}) is not supported: using "
-                        f"Background '{bg.name}' colour ({colour[0]:.4g}, {colour[1]:.4g}, {colour[2]:.4g}) "
-                        f"x strength {strength:.4g} as a uniform sky")
-    else:
-        colour = np.array(world.color[:3], np.float64)
-        strength = 1.0
-        warnings.append(f"World: surface shader '{node.name}' ({node.bl_idname}) is not supported: using "
-                        f"the world colour ({colour[0]:.4g}, {colour[1]:.4g}, {colour[2]:.4g}) x strength 1")
-    return np.maximum(colour * strength, 0.0), None, warnings
+        if not node.inputs["Color"].is_linked and not node.inputs["Strength"].is_linked:
+            colour = np.array(node.inputs["Color"].default_value[:3], np.float64)
+            strength = float(node.inputs["Strength"].default_value)
+            return np.maximum(colour * strength, 0.0), None, warnings
+    return _graph_light(world, out, warnings)
+
+
+def _graph_light(world, out, warnings):
+    """world_light of a graph other than a constant or a supported
+    Environment Texture: its tabulated map (_graph_map) as the environment
+    (identity lookup, scale 1), or its constant value as a uniform sky."""
+    graph = _graph_map(world, out, warnings)
+    if graph is None:
+        return np.zeros(3), None, warnings
+    image, light = graph["image"], graph["light"]
+    flat = image.reshape(-1, 3)
+    if light is None and np.all(flat == flat[0]):
+        return np.maximum(flat[0].astype(np.float64), 0.0), None, warnings
+    env = {"image": image, "light": light, "multiplier": np.ones(3), "lookup": np.eye(3), "node": None,
+           "scale": np.ones(3), "rotation": np.eye(3)}
+    return None, env, warnings
 
 
 def export_world(depsgraph, budget: int, seed: int):
@@ -372,13 +451,14 @@ def export_world(depsgraph, budget: int, seed: int):
         radiance = envmap.envmap_mean(env["image"]) * env["scale"]
         node = env["node"]
         closest = getattr(node, "interpolation", "Linear") == "Closest"
-        if getattr(node, "interpolation", "Linear") not in ("Linear", "Closest"):
+        if node is not None and getattr(node, "interpolation", "Linear") not in ("Linear", "Closest"):
             warnings.append(f"World: Environment Texture '{node.name}': interpolation '{node.interpolation}' "
                             "is seen as Linear")
         seen.update({"world_env_image": env["image"], "world_env_lookup": np.asarray(env["lookup"], np.float32),
                 "world_env_scale": np.asarray(env["scale"], np.float32), "world_env_closest": np.int32(closest)})
     world_color = np.ascontiguousarray(radiance, np.float32)
-    if not (radiance.max() > 0):
+    lit = radiance if env is None or env.get("light") is None else envmap.envmap_mean(env["light"]) * env["scale"]
+    if not (lit.max() > 0):
         return world_color, {**_empty(), **seen}, warnings
     n = int(budget)
     if n <= 0:
@@ -386,7 +466,9 @@ def export_world(depsgraph, budget: int, seed: int):
                         "(it stays visible as the background)")
         return world_color, {**_empty(), **seen}, warnings
     if env is not None:
-        image = env["image"]
+        # the lighting map: the graph's value for light emission where it
+        # reads Light Path (_graph_map), else the map seen
+        image = env["image"] if env.get("light") is None else env["light"]
         scale = env["scale"]
         if np.ptp(scale) > 0:
             image = image * scale.astype(np.float32)

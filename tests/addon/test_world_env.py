@@ -248,30 +248,30 @@ def test_environment_node_own_texture_mapping_rotates_as_cycles():
     assert arrays["directional_direction"][np.argmax(y)] @ sun > math.cos(math.radians(3))
 
 
-def test_environment_node_own_texture_mapping_unsupported_parts_warn():
+def test_environment_node_own_texture_mapping_beyond_a_rotation_is_the_node_program():
+    """An Environment Texture's own texture mapping that is not a rotation
+    times a uniform scale (a translation, a non-uniform or negative scale,
+    an axis None or swapped) is evaluated by the world's node program
+    (nodes.py's tex_mapping, as Cycles' TextureMapping), without a warning;
+    a rotation stays the map path; use_min (ignored by Cycles too) is named."""
     env_scenes.build_env_scene("bright")
     world = bpy.context.scene.world
     tree, bg, env = _world_nodes()
-    _, reference, _ = _export(64)
     tm = env.texture_mapping
     tm.translation = (0.0, 1.0, 0.0)
-    _, arrays, warnings = _export(64)
-    assert len(warnings) == 1 and world.name in warnings[0] and env.name in warnings[0] \
-        and "Location" in warnings[0], warnings
-    np.testing.assert_allclose(arrays["world_env_lookup"], reference["world_env_lookup"], atol=1e-6)
+    radiance, light, warnings = check_units.world_mod.world_light(world)
+    assert not warnings and radiance is None and light["node"] is None, warnings
     tm.translation = (0.0, 0.0, 0.0)
     for scale, axes in (((1.0, 2.0, 1.0), ("X", "Y", "Z")), ((-1.0, -1.0, -1.0), ("X", "Y", "Z")),
                         ((1.0, 1.0, 1.0), ("X", "NONE", "Z")), ((1.0, 1.0, 1.0), ("Y", "X", "Z"))):
         tm.scale = scale
         tm.mapping_x, tm.mapping_y, tm.mapping_z = axes
-        _, arrays, warnings = _export(64)
-        assert len(warnings) == 1 and world.name in warnings[0] and env.name in warnings[0] \
-            and "Scale" in warnings[0], (scale, axes, warnings)
-        np.testing.assert_allclose(arrays["world_env_lookup"], reference["world_env_lookup"], atol=1e-6)
+        radiance, light, warnings = check_units.world_mod.world_light(world)
+        assert not warnings and light["node"] is None, (scale, axes, warnings)
     tm.scale = (1.0, 1.0, 1.0)
     tm.mapping_x, tm.mapping_y, tm.mapping_z = "Y", "Z", "X"      # a cyclic permutation: a rotation
-    _, arrays, warnings = _export(64)
-    assert not warnings, warnings
+    radiance, light, warnings = check_units.world_mod.world_light(world)
+    assert not warnings and light["node"] == env, warnings
     tm.mapping_x, tm.mapping_y, tm.mapping_z = "X", "Y", "Z"
     tm.use_min = True
     _, _, warnings = _export(64)
@@ -317,49 +317,66 @@ def test_mix_multiply_colour_and_byte_images():
     np.testing.assert_allclose(colour, srgb * env_scenes.CONSTANT_STRENGTH, rtol=1e-4)
 
 
-def test_unsupported_environment_setups_warn_by_name():
+def test_environment_setups_beyond_a_rotation_go_through_the_node_program():
+    """What the map path cannot take (a Mapping's Location or non-uniform
+    Scale, a mirror ball, a Mix in Add mode, a linked Strength) is the
+    world's node program (world._graph_map), without a warning; what that
+    cannot evaluate in the world (Texture Coordinate's Window) is named."""
     env_scenes.build_env_scene("bright")
     tree, bg, env = _world_nodes()
     mapping = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeMapping")
     coords = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeTexCoord")
+    world = bpy.context.scene.world
+
+    def graph():
+        radiance, light, warnings = check_units.world_mod.world_light(world)
+        assert radiance is None and light["node"] is None, "expected the node program's map"
+        return light["image"], warnings
 
     mapping.inputs["Location"].default_value = (1.0, 0.0, 0.0)
     _, arrays, warnings = _export(64)
-    assert len(warnings) == 1 and mapping.name in warnings[0] and "Location" in warnings[0], warnings
+    assert not warnings, warnings
     assert arrays["directional_direction"].shape[0] > 0
+    shifted, _ = graph()
     mapping.inputs["Location"].default_value = (0.0, 0.0, 0.0)
     mapping.inputs["Scale"].default_value = (1.0, 2.0, 1.0)
-    _, _, warnings = _export(64)
-    assert len(warnings) == 1 and mapping.name in warnings[0] and "Scale" in warnings[0], warnings
-    mapping.inputs["Scale"].default_value = (2.0, 2.0, 2.0)         # uniform: fine
-    _, _, warnings = _export(64)
+    stretched, warnings = graph()
     assert not warnings, warnings
+    assert np.abs(stretched - shifted).max() > 0.1                # the two setups differ
+    mapping.inputs["Scale"].default_value = (2.0, 2.0, 2.0)         # uniform: the map path again
+    radiance, light, warnings = check_units.world_mod.world_light(world)
+    assert not warnings and light["node"] == env, warnings
 
     tree.links.new(coords.outputs["Window"], mapping.inputs["Vector"])
     _, _, warnings = _export(64)
-    assert len(warnings) == 1 and coords.name in warnings[0] and env.name in warnings[0], warnings
+    assert len(warnings) == 1 and coords.name in warnings[0] and "Window" in warnings[0], warnings
     tree.links.new(coords.outputs["Generated"], mapping.inputs["Vector"])
 
     env.projection = "MIRROR_BALL"
-    colour, arrays, warnings = _export(64)
-    assert len(warnings) == 1 and env.name in warnings[0] and "mean" in warnings[0], warnings
-    assert arrays["directional_direction"].shape == (64, 3)          # the uniform-sky fallback
+    ball, warnings = graph()
+    assert not warnings, warnings
     env.projection = "EQUIRECTANGULAR"
 
-    mix = tree.nodes.new("ShaderNodeMix")                            # Mix in Add mode: not supported
+    mix = tree.nodes.new("ShaderNodeMix")                            # Mix in Add mode: the program's
     mix.data_type = "RGBA"
     mix.blend_type = "ADD"
-    tree.links.new(env.outputs["Color"], next(i for i in mix.inputs if i.identifier == "A_Color"))
+    mix.inputs["Factor"].default_value = 1.0
+    sockets = {s.identifier: s for s in mix.inputs}
+    sockets["B_Color"].default_value = (0.25, 0.0, 0.0, 1.0)
+    tree.links.new(env.outputs["Color"], sockets["A_Color"])
     tree.links.new(next(o for o in mix.outputs if o.identifier == "Result_Color"), bg.inputs["Color"])
-    _, _, warnings = _export(64)
-    assert len(warnings) == 1 and mix.name in warnings[0], warnings
+    added, warnings = graph()
+    assert not warnings, warnings
     tree.links.new(env.outputs["Color"], bg.inputs["Color"])
 
     value = tree.nodes.new("ShaderNodeValue")
     value.outputs[0].default_value = 3.0
     tree.links.new(value.outputs[0], bg.inputs["Strength"])
-    _, _, warnings = _export(64)
-    assert len(warnings) == 1 and value.name in warnings[0] and "Strength" in warnings[0], warnings
+    tripled, warnings = graph()
+    assert not warnings, warnings
+    # Add: A + f B (f = 1) = the map + (0.25, 0, 0); Strength 3: 3 x the map
+    np.testing.assert_allclose(added[..., 0] - 0.25, tripled[..., 0] / 3, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(added[..., 1:], tripled[..., 1:] / 3, rtol=1e-5, atol=1e-6)
 
 
 # --------------------------------------------------------------------------
@@ -442,3 +459,57 @@ def test_world_ray_visibility_as_cycles(addon):
     no_diffuse = render_with_lightcuts(scene)["result"].radiance.astype(np.float64) @ LUM
     assert no_diffuse[~sky].max() == 0
     np.testing.assert_allclose(no_diffuse[sky], plain[sky], rtol=1e-6)
+
+
+# --------------------------------------------------------------------------
+# node-graph worlds (world._graph_map) against Cycles: tests/data/env_<kind>.exr
+# (tests/data/make_env_refs.py sky_preetham light_path gradient --samples 4096)
+# --------------------------------------------------------------------------
+GRAPH_MATCHED = ("sky_preetham", "light_path", "gradient")
+GRAPH_ERROR = 0.005
+GRAPH_MEAN_REL_ERR, GRAPH_BIAS = 0.015, 0.01
+SEEN_MEAN_REL_ERR, SEEN_BIAS = 0.01, 0.005
+
+
+def test_graph_worlds_warn_only_for_what_is_left():
+    """A Preetham sky and a Gradient world export without a warning; Light
+    Path is named once (what the rays after a specular bounce see); a Sky
+    Texture of another type is named with its type."""
+    for kind in env_scenes.GRAPH_KINDS:
+        env_scenes.build_env_scene(kind)
+        radiance, light, warnings = check_units.world_mod.world_light(bpy.context.scene.world)
+        if kind in ("sky_preetham", "gradient"):
+            assert not warnings and light is not None and light["light"] is None, (kind, warnings)
+        elif kind == "light_path":
+            assert len(warnings) == 1 and "Light Path" in warnings[0], warnings
+            seen, lighting = light["image"].reshape(-1, 3), light["light"].reshape(-1, 3)
+            np.testing.assert_allclose(seen, np.broadcast_to(env_scenes.SEEN, seen.shape), rtol=1e-6)
+            np.testing.assert_allclose(lighting, np.broadcast_to(env_scenes.LIGHTING, seen.shape), rtol=1e-6)
+        else:
+            assert len(warnings) == 1 and "'Sky'" in warnings[0] and "MULTIPLE_SCATTERING" in warnings[0], warnings
+
+
+def _graph_engine(kind, addon, tmp_path):
+    ERROR.setdefault(kind, GRAPH_ERROR)
+    return _engine(kind, addon, tmp_path)
+
+
+@pytest.mark.parametrize("kind", GRAPH_MATCHED)
+def test_graph_world_matches_cycles_exact(kind):
+    scene, img, warnings = _exact(kind)
+    stats = _compare(kind, scene, img, "exact", _geometry_mask(scene))
+    assert stats["mean_rel_err"] <= GRAPH_MEAN_REL_ERR and abs(stats["bias"]) <= GRAPH_BIAS, stats
+
+
+@pytest.mark.parametrize("kind", GRAPH_MATCHED)
+def test_graph_world_matches_cycles_engine_and_is_seen(kind, addon, tmp_path):
+    scene, img = _graph_engine(kind, addon, tmp_path)
+    mask = _geometry_mask(scene)
+    stats = _compare(kind, scene, img, "lightcuts", mask)
+    assert stats["mean_rel_err"] <= GRAPH_MEAN_REL_ERR and abs(stats["bias"]) <= GRAPH_BIAS, stats
+    ref = _reference(kind)
+    seen = check_units.compare(img[~mask][None], ref[~mask][None])
+    print(f"lightcuts env {kind} background (seen by camera rays): mean |rel err| "
+          f"{100 * seen['mean_rel_err']:.3f}%, bias {100 * seen['bias']:+.3f}%, {seen['pixels']} px")
+    assert seen["pixels"] > 100
+    assert seen["mean_rel_err"] <= SEEN_MEAN_REL_ERR and abs(seen["bias"]) <= SEEN_BIAS, seen

@@ -44,7 +44,8 @@ def _load(name, relpath):
 
 
 lights_mod = _load("_lc_export_lights", "addon/export/lights.py")
-world_mod = _load("_lc_export_world", "addon/export/world.py")
+# (a package module: the world's node graphs go through addon/export/nodes.py)
+world_mod = importlib.import_module("addon.export.world")
 
 
 # --------------------------------------------------------------------------

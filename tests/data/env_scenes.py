@@ -32,7 +32,14 @@ import bpy  # noqa: E402
 
 import matched_scenes  # noqa: E402
 
-KINDS = ("constant", "bright")
+KINDS = ("constant", "bright", "sky_preetham", "sky_multiple", "light_path", "gradient")
+# the node-graph worlds (addon/export/world.py _graph_map): a Preetham and a
+# Multiple Scattering Sky Texture (no sun disc), a Mix of two colours by
+# Light Path's Is Camera Ray (one colour seen, the other lighting), a
+# Gradient Texture of the Generated coordinates (= the direction)
+GRAPH_KINDS = ("sky_preetham", "sky_multiple", "light_path", "gradient")
+SKY_SUN = (0.35, -0.5, 0.79)
+SEEN, LIGHTING = (1.0, 0.5, 0.1), (0.1, 0.2, 0.8)
 MAP_W, MAP_H = 128, 64
 CONSTANT = (0.4, 0.5, 0.7)
 CONSTANT_STRENGTH = 1.5
@@ -84,6 +91,10 @@ def build_env_scene(kind: str):
     scene = matched_scenes.build_scene("world")
     tree = scene.world.node_tree
     bg = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeBackground")
+    if kind in GRAPH_KINDS:
+        _graph_world(kind, tree, bg)
+        bpy.context.view_layer.update()
+        return scene
     env = tree.nodes.new("ShaderNodeTexEnvironment")
     env.name = "EnvMap"
     if kind == "constant":
@@ -103,3 +114,34 @@ def build_env_scene(kind: str):
     tree.links.new(env.outputs["Color"], bg.inputs["Color"])
     bpy.context.view_layer.update()
     return scene
+
+
+def _graph_world(kind, tree, bg):
+    bg.inputs["Strength"].default_value = 1.0
+    if kind.startswith("sky_"):
+        sky = tree.nodes.new("ShaderNodeTexSky")
+        sky.name = "Sky"
+        sky.sky_type = "PREETHAM" if kind == "sky_preetham" else "MULTIPLE_SCATTERING"
+        if kind == "sky_preetham":
+            sky.sun_direction = SKY_SUN
+            sky.turbidity = 3.0
+        else:
+            sky.sun_disc = False
+            sky.sun_elevation = math.radians(30.0)
+            bg.inputs["Strength"].default_value = 0.2
+        tree.links.new(sky.outputs["Color"], bg.inputs["Color"])
+    elif kind == "light_path":
+        path = tree.nodes.new("ShaderNodeLightPath")
+        mix = tree.nodes.new("ShaderNodeMix")
+        mix.data_type = "RGBA"
+        sockets = {s.identifier: s for s in mix.inputs}
+        sockets["A_Color"].default_value = (*LIGHTING, 1.0)
+        sockets["B_Color"].default_value = (*SEEN, 1.0)
+        tree.links.new(path.outputs["Is Camera Ray"], sockets["Factor_Float"])
+        tree.links.new(mix.outputs["Result"], bg.inputs["Color"])
+    else:
+        coords = tree.nodes.new("ShaderNodeTexCoord")
+        grad = tree.nodes.new("ShaderNodeTexGradient")
+        grad.gradient_type = "QUADRATIC"
+        tree.links.new(coords.outputs["Generated"], grad.inputs["Vector"])
+        tree.links.new(grad.outputs["Color"], bg.inputs["Color"])

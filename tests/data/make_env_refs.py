@@ -3,7 +3,8 @@
 
     .venv/bin/python tests/data/make_env_refs.py [KIND ...] [--samples N]
 
-Only the "bright" kind needs a reference of its own (tests/data/env_bright.exr);
+Only the "bright" kind and the node-graph worlds (env_scenes.GRAPH_KINDS) need
+a reference of their own (tests/data/env_<kind>.exr);
 "constant" is compared with the uniform world's tests/data/cycles_world.exr.
 As tests/data/make_cycles_refs.py: two Cycles renders with different seeds,
 N/2 samples each (matched_scenes.cycles_settings: direct light only,
@@ -27,7 +28,8 @@ import env_scenes  # noqa: E402
 import matched_scenes  # noqa: E402
 from make_cycles_refs import converge_scene  # noqa: E402
 
-DEFAULT_SAMPLES = {"bright": 8192, "constant": 8192}
+DEFAULT_SAMPLES = {"bright": 8192, "constant": 8192, "sky_preetham": 2048, "sky_multiple": 2048, "light_path": 2048,
+                   "gradient": 2048}
 
 
 def main(argv=None):
