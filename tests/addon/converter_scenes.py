@@ -166,6 +166,8 @@ one variant per plane:
   Cycles' same-object rule):
   Radius 0.1, 8 samples (plane 0); Radius 0.2, 16 samples with a tilted
   Normal input (plane 1);
+- ``wireframe_pixel_ortho``: ``wireframe_pixel`` under an orthographic
+  camera (Ortho Scale 6: Cycles' dP the pixel's width, dD 0);
 - ``info_nodes``: the Info nodes on a mesh, every output (a vector's
   components each) weighted into the UV colour's channels: Hair Info and
   Point Info (plane 0), Particle Info and Volume Info (plane 1), which
@@ -218,7 +220,7 @@ import numpy as np
 import texture_scenes as ts
 
 # the kinds test_converters_cycles renders (and make_converter_refs.py makes)
-KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody", "tangent", "window", "noise_texture", "voronoi_texture", "wave_magic", "brick_texture", "procedural_bump", "texture_mapping", "gabor_texture", "bump_backface", "wavelength", "wireframe", "ambient_occlusion", "info_nodes", "wireframe_pixel", "environment_texture", "light_falloff", "sky_texture", "shader_to_rgb", "ies_texture", "bevel")
+KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody", "tangent", "window", "noise_texture", "voronoi_texture", "wave_magic", "brick_texture", "procedural_bump", "texture_mapping", "gabor_texture", "bump_backface", "wavelength", "wireframe", "ambient_occlusion", "info_nodes", "wireframe_pixel", "environment_texture", "light_falloff", "sky_texture", "shader_to_rgb", "ies_texture", "bevel", "wireframe_pixel_ortho")
 BENT = ("normal_coords", "normal_node", "vector_transform", "camera_nodes", "fresnel", "backface", "tangent", "window",
         "bump_backface")   # the kinds on bent, tilted, smooth planes
 SAMPLES = 64   # Cycles samples per reference (pixel-centre sampling, suns: no noise but the AA filter's)
@@ -277,7 +279,8 @@ def _planes(scene, kind, colour_of):
         colour = colour_of(nt, k)
         colour, target = colour if isinstance(colour, tuple) else (colour, bsdf.inputs["Color"])
         nt.links.new(colour, target)
-        ob = ts._grid(f"Plane{k}", *((12, 12) if kind in BENT else (6, 6) if kind == "wireframe_pixel" else (1, 1)),
+        ob = ts._grid(f"Plane{k}", *((12, 12) if kind in BENT else (6, 6) if kind.startswith("wireframe_pixel")
+                                     else (1, 1)),
                       2.4, 4.0)
         ob.location = (x, 0.0, 0.0)
         ob.data.materials.append(mat)
@@ -1571,7 +1574,8 @@ CHAINS = {"hue_sat": _hue_sat, "math": _math_chain, "vector_math": _vector_math,
           "light_falloff": _light_falloff,
           "sky_texture": _sky_texture,
           "shader_to_rgb": _shader_to_rgb,
-          "ies_texture": _ies_texture, "bevel": _bevel}
+          "ies_texture": _ies_texture, "bevel": _bevel,
+          "wireframe_pixel_ortho": _wireframe_pixel}
 
 
 def build_scene(kind: str):
@@ -1583,6 +1587,9 @@ def build_scene(kind: str):
         _ao_walls(scene)
     if kind == "bevel":
         _bevel_boxes()
+    if kind == "wireframe_pixel_ortho":
+        scene.camera.data.type = "ORTHO"
+        scene.camera.data.ortho_scale = 6.0
     bpy.context.view_layer.update()
     return scene
 
