@@ -67,6 +67,25 @@ def cycles_settings(scene, samples: int, seed: int = 1, threads: int = 2, diffus
     return scene
 
 
+def centre_subpixels(img: np.ndarray, factor: int) -> np.ndarray:
+    """(H,W,C) of an (H*factor, W*factor, C) render at ``factor`` times the
+    resolution (factor odd): each pixel's centre sub-pixel, whose centre
+    (factor x + (factor - 1) / 2 + 1/2) / factor = x + 1/2 is the pixel's.
+
+    Cycles' narrowest pixel filter (Gaussian, width 0.01 px, the setting's
+    minimum) still spreads a pixel's samples over +-0.015 px (its filter
+    table spans 3 x the width: tools/bench/gi_pixel_footprint.py measures
+    it), so a pixel whose centre lies within 0.015 px of a silhouette gets
+    a blend of both sides where the Lightcuts engine's one ray at x + 1/2
+    sees one. The centre sub-pixel of a render at factor k spreads its
+    samples over 0.015 / k px of the frame: k-fold fewer such pixels."""
+    if factor < 1 or factor % 2 == 0:
+        raise ValueError(f"the supersampling factor must be odd, got {factor}")
+    h, w = img.shape[0] // factor, img.shape[1] // factor
+    c = factor // 2
+    return np.ascontiguousarray(img.reshape(h, factor, w, factor, -1)[:, c, :, c])
+
+
 def diffuse_material(name, colour):
     """A new material of one Diffuse BSDF, roughness 0 (Lambert), colour
     (r, g, b): both renderers model it alike (rho_d = colour)."""

@@ -3,7 +3,7 @@
     .venv/bin/python -m tools.bench.gi [--scale 50] [--samples 16,64,256]
         [--ref-samples 1024] [--diffuse] [--visibility-grid] [--cache DIR] [--blend FILE] [--save DIR]
         [--vpl-clamp M] [--compensation K] [--seeds 0,1] [--caustics on|off] [--transparent file|N]
-        [--interleave R]
+        [--interleave R] [--ref-supersample K]
 
 On blend_scenes/conference.blend (24 area lights, Lightcuts light budget
 4,000; 640 x 480 at --scale 100), all in one run:
@@ -37,6 +37,16 @@ On blend_scenes/conference.blend (24 area lights, Lightcuts light budget
    than 1% of the mean (the tests' measure, less dominated by a few pixels).
    How concentrated each image's error is: the share of the squared error
    held by its worst 1% and 0.1% of the pixels.
+
+With --ref-supersample K (odd) Lightcuts' images are compared with a second
+converged render at K x the resolution, each pixel's centre sub-pixel
+(cycles_reference.centre_subpixels): Cycles' 0.01 px Gaussian still spreads
+a pixel's samples over +-0.015 px, which blends both sides of a silhouette
+passing that close to the pixel centre, where the engine's one ray sees one
+side (about 1% of the conference's pixels at 160 x 120, docs/ACCURACY.md);
+at K the spread is 0.015 / K px. Cycles' sweep, whose images have that
+spread, stays measured against the 1x render: each renderer against the
+converged image of its own pixel sample.
 
 With --interleave R the CPU ratios are measured again from R more rounds,
 each one Lightcuts GI render (the first seed) followed by one Cycles render
@@ -78,7 +88,7 @@ import numpy as np
 
 from lightcuts_core.shading import LUMINANCE64
 
-from tools.bench.cycles_reference import cycles_settings, read_rgb, write_rgb
+from tools.bench.cycles_reference import centre_subpixels, cycles_settings, read_rgb, write_rgb
 from tools.bench.objscene import CREDIT
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -160,18 +170,21 @@ def open_scene(blend, scale, diffuse=False):
     return scene
 
 
-def render_cycles(args, samples, seed, tmp):
-    scene = open_scene(args.blend, args.scale, args.diffuse)
+def render_cycles(args, samples, seed, tmp, supersample=1):
+    """(image, wall s, CPU s) of Cycles at ``samples`` spp; at supersample k
+    (odd) rendered at k x the resolution and each pixel's centre sub-pixel
+    kept (cycles_reference.centre_subpixels), the times of the whole render."""
+    scene = open_scene(args.blend, args.scale * supersample, args.diffuse)
     cycles_settings(scene, samples, seed, args.threads, diffuse_bounces=args.bounces,
                     transparent_bounces=transparent_bounces(args, scene))
     if args.caustics == "off":       # as the engine renders (addon/export/light_paths.py)
         scene.cycles.caustics_reflective = False
         scene.cycles.caustics_refractive = False
-    scene.render.filepath = os.path.join(tmp, f"cycles_{samples}_{seed}.exr")
+    scene.render.filepath = os.path.join(tmp, f"cycles_{samples}_{seed}{f'_x{supersample}' if supersample > 1 else ''}.exr")
     t0, c0 = time.perf_counter(), time.process_time()
     bpy.ops.render.render(write_still=True)
     elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
-    return read_rgb(scene.render.filepath), elapsed, cpu
+    return centre_subpixels(read_rgb(scene.render.filepath), supersample), elapsed, cpu
 
 
 def transparent_bounces(args, scene):
@@ -224,14 +237,20 @@ def timed_engine_render(scene):
     return read_rgb(scene.render.filepath), stats, record
 
 
-def converged_reference(args, tmp):
-    """(image, noise estimate, seconds, cached) of the two-seed converged Cycles render."""
+def converged_reference(args, tmp, supersample=1, samples=None):
+    """(image, noise estimate, seconds, cached) of the two-seed converged
+    Cycles render; at supersample k > 1 (odd) each pixel's centre sub-pixel
+    of renders at k x the resolution (render_cycles), the pixel-centre
+    sample the Lightcuts engine takes within 0.015 / k px. samples: the
+    two seeds' total (default args.ref_samples)."""
+    samples = int(args.ref_samples if samples is None else samples)
     st = os.stat(args.blend)
     transparent = transparent_bounces(args, open_scene(args.blend, args.scale, args.diffuse))
     key = json.dumps([os.path.abspath(args.blend), st.st_size, int(st.st_mtime), args.scale,
-                      args.ref_samples, args.bounces, bpy.app.version_string, bool(args.diffuse)]
+                      samples, args.bounces, bpy.app.version_string, bool(args.diffuse)]
                      + (["caustics off"] if args.caustics == "off" else [])   # (old keys kept for "on")
-                     + ([f"transparent {transparent}"] if transparent else []))   # (and for 0)
+                     + ([f"transparent {transparent}"] if transparent else [])   # (and for 0)
+                     + ([f"supersample {supersample}"] if supersample > 1 else []))
     digest = hashlib.sha1(key.encode()).hexdigest()[:12]
     os.makedirs(args.cache, exist_ok=True)
     path = os.path.join(args.cache, f"cycles_ref_{digest}.exr")
@@ -240,13 +259,13 @@ def converged_reference(args, tmp):
         with open(meta_path) as fh:
             meta = json.load(fh)
         return read_rgb(path), meta["noise"], meta["seconds"], True
-    half = args.ref_samples // 2
-    a, ta, _ = render_cycles(args, half, 1, tmp)
-    b, tb, _ = render_cycles(args, half, 2, tmp)
+    half = samples // 2
+    a, ta, _ = render_cycles(args, half, 1, tmp, supersample)
+    b, tb, _ = render_cycles(args, half, 2, tmp, supersample)
     ref = 0.5 * (a + b)
     # the half-difference of two independent renders has the noise of their mean
     noise = rel_rmse(0.5 * (a - b) + ref, ref)
-    write_rgb(path, ref, {"lightcuts:samples": args.ref_samples, "lightcuts:noise_rel_rmse": noise})
+    write_rgb(path, ref, {"lightcuts:samples": samples, "lightcuts:noise_rel_rmse": noise})
     with open(meta_path, "w") as fh:
         json.dump({"key": key, "noise": noise, "seconds": ta + tb}, fh)
     return ref, noise, ta + tb, False
@@ -278,6 +297,13 @@ def main(argv=None):
     parser.add_argument("--transparent", default="file",
                         help="Cycles' Transparent bounces: 'file' (default: the .blend's, as the engine reads it) "
                              "or a number; at 0 Cycles' lights absorb the diffuse bounces that reach them")
+    parser.add_argument("--ref-supersample", type=int, default=1,
+                        help="Lightcuts' converged reference rendered at this odd factor of the resolution, each "
+                             "pixel's centre sub-pixel kept (Cycles' samples spread over +-0.015 px / factor); "
+                             "Cycles' sweep still against the 1x reference (default 1: both against the 1x one)")
+    parser.add_argument("--ref-supersample-samples", type=int, default=None,
+                        help="samples of the --ref-supersample reference (two seeds of half each; default "
+                             "--ref-samples)")
     parser.add_argument("--save", default=None, help="directory to keep every image in (EXR)")
     parser.add_argument("--interleave", type=int, default=0,
                         help="rounds of Lightcuts GI (first seed) and Cycles at the sweep points the ratios use, "
@@ -287,6 +313,8 @@ def main(argv=None):
                              "systematic (default: one render at the scene's seed)")
     args = parser.parse_args(argv)
     sweep = [int(s) for s in args.samples.split(",") if s.strip()]
+    if args.ref_supersample < 1 or args.ref_supersample % 2 == 0:
+        parser.error("--ref-supersample must be odd")
     if not os.path.exists(args.blend):
         parser.error(f"{args.blend} not found (pass --blend)")
     from lightcuts_addon import register
@@ -316,17 +344,29 @@ def main(argv=None):
                   f"{gi['vpl_clamp']:.3f} m removes {100 * gi['vpl_clamped_energy']:.2f}% of the VPLs' light",
                   flush=True)
         _, gi_img, gi = gi_runs[0]
-        ref, ref_noise, ref_seconds, cached = converged_reference(args, tmp)
+        # Cycles' sweep against the converged render of its own pixel (samples over +-0.015 px),
+        # Lightcuts' one ray at the pixel centre against the --ref-supersample reference's
+        ref_c, ref_noise_c, ref_seconds, cached = converged_reference(args, tmp)
         if args.save:
-            write_rgb(os.path.join(args.save, "cycles_converged.exr"), ref)
+            write_rgb(os.path.join(args.save, "cycles_converged.exr"), ref_c)
         print(f"  cycles converged: {args.ref_samples} spp (2 seeds), noise (relative RMSE) "
-              f"{100 * ref_noise:.2f}%, {ref_seconds:.0f} s{' (cached)' if cached else ''}", flush=True)
+              f"{100 * ref_noise_c:.2f}%, {ref_seconds:.0f} s{' (cached)' if cached else ''}", flush=True)
+        ref, ref_noise = ref_c, ref_noise_c
+        if args.ref_supersample > 1:
+            ref, ref_noise, ss_seconds, ss_cached = converged_reference(args, tmp, args.ref_supersample,
+                                                                        args.ref_supersample_samples)
+            if args.save:
+                write_rgb(os.path.join(args.save, f"cycles_converged_x{args.ref_supersample}.exr"), ref)
+            print(f"  cycles converged at {args.ref_supersample}x, centre sub-pixels (Lightcuts' reference), "
+                  f"{args.ref_supersample_samples or args.ref_samples} spp (2 seeds): noise "
+                  f"{100 * ref_noise:.2f}%, {ss_seconds:.0f} s{' (cached)' if ss_cached else ''}; against the 1x one: "
+                  f"relative RMSE {100 * rel_rmse(ref, ref_c):.2f}%", flush=True)
         rows, concentration = [], []
         for n in sweep:
             img, seconds, cpu = render_cycles(args, n, 3, tmp)
-            e = rel_rmse(img, ref)
-            concentration.append((n, error_concentration(img, ref), error_concentration(img, ref, 0.001)))
-            rows.append((n, seconds, e, math.sqrt(max(e * e - ref_noise ** 2, 0.0)), mean_rel_err(img, ref), cpu))
+            e = rel_rmse(img, ref_c)
+            concentration.append((n, error_concentration(img, ref_c), error_concentration(img, ref_c, 0.001)))
+            rows.append((n, seconds, e, math.sqrt(max(e * e - ref_noise_c ** 2, 0.0)), mean_rel_err(img, ref_c), cpu))
             print(f"  cycles {n} spp: {seconds:.1f} s ({cpu:.1f} CPU s), relative RMSE {100 * e:.2f}%", flush=True)
 
     def corrected(e):
@@ -357,9 +397,15 @@ def main(argv=None):
     print(f"Squared error held by the worst 1% / 0.1% of the pixels: Lightcuts GI "
           f"{100 * error_concentration(gi_img, ref):.0f}% / {100 * error_concentration(gi_img, ref, 0.001):.0f}%"
           + "".join(f", Cycles {n} spp {100 * c1:.0f}% / {100 * c01:.0f}%" for n, c1, c01 in concentration) + ".")
+    errors = {"relative RMSE, corrected": corrected(e_gi), "mean relative error": mean_rel_err(gi_img, ref)}
+    if ref is not ref_c:     # the same run against the 1x reference, for comparison
+        def corrected_c(e):
+            return math.sqrt(max(e * e - ref_noise_c ** 2, 0.0))
+        errors.update({"relative RMSE, corrected, against the 1x reference": corrected_c(rel_rmse(gi_img, ref_c)),
+                       "mean relative error, against the 1x reference": mean_rel_err(gi_img, ref_c)})
     if rows:
-        for label, lc_err, col in (("relative RMSE, corrected", corrected(e_gi), 3),
-                                   ("mean relative error", mean_rel_err(gi_img, ref), 4)):
+        for label, lc_err in errors.items():
+            col = 3 if "RMSE" in label else 4
             eq = cycles_at_equal_error(rows, lc_err, col)
             if eq is None:
                 continue
@@ -369,10 +415,12 @@ def main(argv=None):
                   f"{gi['time_cpu']:.1f} CPU s: Cycles takes x{t_eq / gi['time_blender_total']:.2f} "
                   f"(CPU x{cpu_eq / gi['time_cpu']:.2f}).")
     if rows and args.interleave > 0:
-        interleaved_ratios(args, rows, gi_runs[0][0], gi["time_cpu"],
-                           {"relative RMSE, corrected": corrected(e_gi), "mean relative error": mean_rel_err(gi_img, ref)})
+        interleaved_ratios(args, rows, gi_runs[0][0], gi["time_cpu"], errors)
     if len(gi_runs) > 1:
         split_error(gi_runs, ref, ref_noise, corrected)
+        if ref is not ref_c:
+            print("  against the 1x reference:")
+            split_error(gi_runs, ref_c, ref_noise_c, corrected_c)
     print(f"({CREDIT}.)")
 
 
