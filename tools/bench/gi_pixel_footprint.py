@@ -22,6 +22,12 @@ through the pixel centre.
    reference's mean (noise removed: the seeds' variance / n and the
    reference's noise^2), the share of sum e^2 in the worst 1% of the
    pixels, and the pixels off by more than 20%.
+3. The trace (--trace N): for the N pixels of the largest direct error
+   against the 1x reference, Cycles renders the pixel alone (a border crop)
+   and its neighbours at 9 x the resolution (64 spp): its centre sub-pixel is Cycles' sample
+   at the pixel centre within 0.0017 px. Printed relative to the 1x
+   reference: the 9 x 9 sub-pixels' mean (a box filter), the centre
+   sub-pixel, their range, and Lightcuts' value.
 """
 
 from __future__ import annotations
@@ -84,6 +90,34 @@ def probe(filter_type: str, width: float, spp: int, axis: str, tmp: str) -> np.n
     return img[:, 50] if axis == "x" else img[50, ::-1]
 
 
+def trace_pixel(row: int, col: int, tmp: str, factor: int = 9, spp: int = 64) -> np.ndarray:
+    """(factor, factor) luminance of conference pixel (row, col) of the 160
+    x 120 frame rendered alone at ``factor`` x the resolution (gi.py's
+    direct-only reference settings)."""
+    import bpy
+    from lightcuts_core.shading import LUMINANCE64
+    from tools.bench import gi
+    from tools.bench.cycles_reference import cycles_settings, read_rgb
+    w, h = 160, 120
+    scene = gi.open_scene(gi.DEFAULT_BLEND, 25 * factor)
+    cycles_settings(scene, spp, 1, 2, diffuse_bounces=0,
+                    transparent_bounces=int(scene.cycles.transparent_max_bounces))
+    scene.cycles.caustics_reflective = scene.cycles.caustics_refractive = False
+    r = scene.render
+    r.use_border = r.use_crop_to_border = True
+    # the pixel and its 8 neighbours; the border from the frame's bottom-left corner, rows from the top
+    # (a quarter sub-pixel up: Blender truncates border x w, and k / w x w may fall just below k)
+    ex, ey = 0.25 / (factor * w), 0.25 / (factor * h)
+    r.border_min_x, r.border_max_x = (col - 1) / w + ex, (col + 2) / w + ex
+    r.border_min_y, r.border_max_y = 1 - (row + 2) / h + ey, 1 - (row - 1) / h + ey
+    r.filepath = os.path.join(tmp, f"trace_{row}_{col}.exr")
+    bpy.ops.render.render(write_still=True)
+    y = read_rgb(r.filepath) @ LUMINANCE64
+    if y.shape != (3 * factor, 3 * factor):
+        return y                        # (the border rounded to other pixels: the caller skips it)
+    return y[factor:2 * factor, factor:2 * factor]
+
+
 def spread(right: np.ndarray) -> tuple[float, list]:
     """(mean, [1, 25, 50, 75, 99%] quantiles) of the samples' position in
     the pixel (0..1, its centre 0.5) from a probe's shares ``right``."""
@@ -101,6 +135,7 @@ def main(argv=None):
     parser.add_argument("--ref-samples", type=int, default=512)
     parser.add_argument("--supersample-samples", type=int, default=256)
     parser.add_argument("--seeds", default="0,1,2,3")
+    parser.add_argument("--trace", type=int, default=6, help="pixels to trace at 9x (0: none)")
     parser.add_argument("--cache", default=os.path.join(tempfile.gettempdir(), "lightcuts_bench_gi"))
     args = parser.parse_args(argv)
     tmp = tempfile.mkdtemp(prefix="gi_pixel_footprint_")
@@ -146,6 +181,18 @@ def main(argv=None):
               f"{100 * e.mean() / m:+.2f}%, systematic RMS {100 * sys_rms:.2f}% of the direct mean (raw RMS "
               f"{100 * math.sqrt(float(np.mean(e ** 2))) / m:.2f}%, noise removed {100 * math.sqrt(noise2) / m:.2f}%), "
               f"worst 1% hold {100 * worst:.0f}% of sum e^2, pixels off by > 20%: {off}", flush=True)
+    k1, _, yr1, _ = refs[0]
+    e1 = y - yr1
+    for idx in np.argsort((e1 ** 2).ravel())[::-1][:args.trace]:
+        row, col = divmod(int(idx), yr1.shape[1])
+        sub = trace_pixel(row, col, tmp)
+        if sub.shape != (9, 9):
+            print(f"  pixel (row {row}, col {col}): crop {sub.shape}, not 9 x 9: skipped")
+            continue
+        ref = yr1[row, col]
+        print(f"  pixel (row {row}, col {col}), relative to Cycles 1x ({ref:.4f}): Cycles 9x mean {sub.mean() / ref:.2f}, "
+              f"centre sub-pixel {sub[4, 4] / ref:.2f} (sub-pixels {sub.min() / ref:.2f}..{sub.max() / ref:.2f}); "
+              f"Lightcuts {y[row, col] / ref:.2f}", flush=True)
     print(f"images: {tmp}")
 
 
