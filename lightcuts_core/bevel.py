@@ -61,8 +61,9 @@ def cubic_sample(radius: np.ndarray, xi: np.ndarray) -> tuple:
     4x^5 = xi by Newton's method from x = 0.25 (at most 10 steps, stopping
     where |f| < 1e-6 or f' = 0, x clamped to [0, 1]), r = x R, h =
     sqrt(R^2 - r^2)."""
-    x = np.full(np.shape(xi), 0.25)
-    active = np.ones(np.shape(xi), bool)
+    xi = np.asarray(xi, np.float32)
+    x = np.full(xi.shape, 0.25, np.float32)
+    active = np.ones(xi.shape, bool)
     for _ in range(10):
         x2 = x * x
         nx = 1.0 - x
@@ -73,6 +74,7 @@ def cubic_sample(radius: np.ndarray, xi: np.ndarray) -> tuple:
             break
         with np.errstate(divide="ignore", invalid="ignore"):
             x = np.where(active, np.clip(x - f / df, 0.0, 1.0), x)                # x - f / f'
+    radius = np.asarray(radius, np.float32)
     r = x * radius
     return r, np.sqrt(np.maximum(radius * radius - r * r, 0.0))                  # h^2 + r^2 = R^2
 
@@ -98,13 +100,13 @@ def _frames(ng: np.ndarray, u: np.ndarray) -> tuple:
     """The sample's axes N, T, B (each (P,n,3)), pick pdfs (P,n,3) and the
     rescaled u (P,n): u < 1/2 the frame of Ng (pick 1/2, 1/4, 1/4; u = 2u),
     u < 3/4 N and T swapped (u = 4 (u - 1/2)), else N and B (u = 4 (u - 3/4))."""
-    t, b = make_orthonormals(ng)
+    t, b = (a.astype(np.float32) for a in make_orthonormals(ng.astype(np.float64)))
     choice = np.where(u < 0.5, 0, np.where(u < 0.75, 1, 2))[..., None]               # (P,n,1)
     g, t, b = ng[:, None, :], t[:, None, :], b[:, None, :]
     axis_n = np.where(choice == 0, g, np.where(choice == 1, t, b))                    # (the swapped N)
     axis_t = np.where(choice == 1, g, t)
     axis_b = np.where(choice == 2, g, b)
-    picks = np.array([[0.5, 0.25, 0.25], [0.25, 0.5, 0.25], [0.25, 0.25, 0.5]])[choice[..., 0]]   # per N, T, B
+    picks = np.array([[0.5, 0.25, 0.25], [0.25, 0.5, 0.25], [0.25, 0.25, 0.5]], np.float32)[choice[..., 0]]
     u2 = np.where(u < 0.5, 2.0 * u, np.where(u < 0.75, (u - 0.5) * 4.0, (u - 0.75) * 4.0))
     return (axis_n, axis_t, axis_b), picks, u2
 
@@ -131,13 +133,13 @@ def bevel_normal(occluder, tri: np.ndarray, position: np.ndarray, normal: np.nda
     for a in range(0, live.size, per):
         rows = live[a:a + per]
         p = rows.size
-        pos = np.asarray(position[rows], np.float64)
+        pos = np.asarray(position[rows], np.float32)
         ng = np.asarray(geo_normal[rows], np.float64)
         ng /= np.maximum(np.linalg.norm(ng, axis=1, keepdims=True), 1e-30)
-        rad = radius[rows][:, None]                                                   # (p,1)
-        u, v = stratified_square(np.asarray(position[rows], np.float32), k)
-        axes, picks, u = _frames(ng, u)
-        phi = 2.0 * math.pi * u
+        rad = radius[rows][:, None].astype(np.float32)                                # (p,1)
+        u, v = stratified_square(pos, k)
+        axes, picks, u = _frames(ng.astype(np.float32), u.astype(np.float32))
+        phi = np.float32(2.0 * math.pi) * u
         disk_r, h = cubic_sample(rad, v)                                              # (p,n)
         axis_n, axis_t, axis_b = axes
         disk_p = disk_r[..., None] * (np.cos(phi)[..., None] * axis_t + np.sin(phi)[..., None] * axis_b)
@@ -171,34 +173,36 @@ def _sum_hits(tracer, tri_vertices, tri_normals, tri_object, own, origin, direct
     idx = np.arange(r_count)
     org = np.ascontiguousarray(origin, np.float32)
     dirn = np.ascontiguousarray(direction, np.float32)
-    left = np.asarray(tmax, np.float64).copy()
+    left = np.asarray(tmax, np.float32).copy()
+    radius = np.asarray(radius, np.float32)
+    centre = np.asarray(centre, np.float32)
     for _ in range(MAX_ROUNDS):
         if idx.size == 0:
             break
         hits = tracer.intersect(org, dirn)
-        t = np.asarray(hits.t, np.float64)
+        t = np.asarray(hits.t, np.float32)
         ok = (hits.tri >= 0) & (t < left)                                              # (misses: t = inf)
         idx, t, tri, org, dirn, left = idx[ok], t[ok], np.asarray(hits.tri)[ok], org[ok], dirn[ok], left[ok]
-        u, v = np.asarray(hits.u, np.float64)[ok], np.asarray(hits.v, np.float64)[ok]
-        hit_p = org + dirn * t[:, None]                                                # (float64)
+        u, v = np.asarray(hits.u, np.float32)[ok], np.asarray(hits.v, np.float32)[ok]
+        hit_p = org + dirn * t[:, None]
         mine = np.ones(idx.size, bool) if own is None else np.asarray(tri_object)[tri] == own[idx]
         if mine.any():
             m, tm = idx[mine], tri[mine]
-            corners = np.asarray(tri_vertices)[tm].astype(np.float64)
+            corners = np.asarray(tri_vertices, np.float32)[tm]
             hit_ng = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
             hit_ng /= np.maximum(np.linalg.norm(hit_ng, axis=1, keepdims=True), 1e-30)
-            cn = np.asarray(tri_normals)[tm].astype(np.float64)
+            cn = np.asarray(tri_normals, np.float32)[tm]
             um, vm = u[mine][:, None], v[mine][:, None]
             nrm = (1.0 - um - vm) * cn[:, 0] + um * cn[:, 1] + vm * cn[:, 2]          # the smooth normal
             nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-30)
             pdfs = picks[m] * np.abs(np.einsum("rkj,rj->rk", axes[m], hit_ng))          # pick_X |X . Ng_hit|
-            w = pdfs[:, 0] / np.maximum((pdfs * pdfs).sum(axis=1), 1e-300)              # pdf_N / sum pdf_X^2
+            w = pdfs[:, 0] / np.maximum((pdfs * pdfs).sum(axis=1), np.float32(1e-30))    # pdf_N / sum pdf_X^2
             dist = np.linalg.norm(hit_p[mine] - centre[m], axis=1)                      # |P_hit - P|
             with np.errstate(divide="ignore", invalid="ignore"):
                 w = w * np.where(disk_pdf[m] > 0, cubic_pdf(radius[m], dist) / disk_pdf[m], 0.0)
             total[m] += w[:, None] * nrm                                                # (a ray once per round)
         # past the hit (another object's, or the next of the same object's)
-        step = np.maximum(1e-6, 1e-5 * radius[idx])
+        step = np.maximum(np.float32(1e-6), np.float32(1e-5) * radius[idx])
         org = np.ascontiguousarray(hit_p + dirn * step[:, None], np.float32)
         left = left - t - step
     return total

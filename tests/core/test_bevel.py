@@ -45,7 +45,7 @@ def test_cubic_sample_inverts_the_profile_cdf():
     r, h = bevel.cubic_sample(np.full(49, 2.0), xi)
     x = r / 2.0
     np.testing.assert_allclose(10 * x**2 - 20 * x**3 + 15 * x**4 - 4 * x**5, xi, atol=1e-5)
-    np.testing.assert_allclose(h * h + r * r, 4.0, rtol=1e-9)
+    np.testing.assert_allclose(h * h + r * r, 4.0, rtol=1e-6)      # (float32, as Cycles)
     # the pdf integrates to 1 over the disk: int 2 pi r pdf(r) dr
     rr = np.linspace(0, 2.0, 20001)
     assert abs(np.trapz(2 * math.pi * rr * bevel.cubic_pdf(2.0, rr), rr) - 1.0) < 1e-6
