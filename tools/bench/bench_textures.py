@@ -135,9 +135,9 @@ def timed_render(scene, settings, repeat):
         for _ in range(repeat):
             clock = [0.0]
 
-            def counted(sc, hit, _orig=original, _clock=clock):
+            def counted(sc, hit, _orig=original, _clock=clock, **kw):
                 t0 = time.perf_counter()
-                out = _orig(sc, hit)
+                out = _orig(sc, hit, **kw)
                 _clock[0] += time.perf_counter() - t0
                 return out
             import lightcuts_core.render as render_module

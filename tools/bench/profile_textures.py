@@ -23,6 +23,8 @@ import pstats
 import sys
 import time
 
+import numpy as np
+
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 from bench_textures import VARIANTS, textured  # noqa: E402
@@ -55,9 +57,68 @@ def profile_render(scene, settings):
     return pstats.Stats(prof), result
 
 
-def own_times(stats):
-    """{(file, line, function): (tottime s, calls)}."""
-    return {key: (value[2], value[1]) for key, value in stats.stats.items()}
+def own_times(stats, cumulative=False):
+    """{(file, line, function): (tottime s, calls)} (cumulative: cumtime)."""
+    return {key: (value[3] if cumulative else value[2], value[1]) for key, value in stats.stats.items()}
+
+
+class _WorkCounts:
+    """Exact work of one render, counted in wrappers while entered (no
+    profiler): refinement rounds (BlockCuts.refine calls), (point, node)
+    pairs whose M*G is evaluated (cuts.gather_mgv), block-bound pairs
+    (blockcuts.group_upper_bound_mg rows), single-point bound pairs
+    (cuts.error_bounds), block bounds of blocks of one point against
+    blocks of several (blockcuts._group_errors), and the splits."""
+
+    FIELDS = ("rounds", "mg_pairs", "block_bound_pairs", "point_bound_pairs", "block_entries_bounded",
+              "one_point_entries_bounded", "splits")
+
+    def __enter__(self):
+        from lightcuts_core import blockcuts, cuts
+        self.counts = dict.fromkeys(self.FIELDS, 0)
+        c = self.counts
+        self._saved = [(blockcuts.BlockCuts, "refine", blockcuts.BlockCuts.refine),
+                       (blockcuts.BlockCuts, "_split", blockcuts.BlockCuts._split),
+                       (blockcuts, "gather_mgv", blockcuts.gather_mgv),
+                       (blockcuts, "group_upper_bound_mg", blockcuts.group_upper_bound_mg),
+                       (blockcuts, "error_bounds", blockcuts.error_bounds),
+                       (blockcuts, "_group_errors", blockcuts._group_errors)]
+        refine, split, gather, group_ub, point_eb, group_err = (f for _, _, f in self._saved)
+
+        def refine_w(self_, want):
+            c["rounds"] += 1
+            return refine(self_, want)
+
+        def split_w(self_, s):
+            c["splits"] += int(np.count_nonzero(s))
+            return split(self_, s)
+
+        def gather_w(forest, scene, points, pt, *a, **k):
+            c["mg_pairs"] += int(pt.size)
+            return gather(forest, scene, points, pt, *a, **k)
+
+        def group_ub_w(kind, rows, *a, **k):
+            c["block_bound_pairs"] += int(rows.shape[0])
+            return group_ub(kind, rows, *a, **k)
+
+        def point_eb_w(forest, points, pt, *a, **k):
+            c["point_bound_pairs"] += int(np.size(pt))
+            return point_eb(forest, points, pt, *a, **k)
+
+        def group_err_w(forest, groups, g, nodes, *a, **k):
+            one = int(np.count_nonzero((groups.end - groups.start)[g] == 1))
+            c["one_point_entries_bounded"] += one
+            c["block_entries_bounded"] += int(g.size) - one
+            return group_err(forest, groups, g, nodes, *a, **k)
+        blockcuts.BlockCuts.refine, blockcuts.BlockCuts._split = refine_w, split_w
+        blockcuts.gather_mgv, blockcuts.group_upper_bound_mg = gather_w, group_ub_w
+        blockcuts.error_bounds, blockcuts._group_errors = point_eb_w, group_err_w
+        return self.counts
+
+    def __exit__(self, *exc):
+        for owner, name, f in self._saved:
+            setattr(owner, name, f)
+        return False
 
 
 def _label(key):
@@ -74,6 +135,10 @@ def main(argv=None):
     ap.add_argument("--glossy-samples", type=int, default=None)
     ap.add_argument("--variant", default="textured", choices=[v for v in VARIANTS if VARIANTS[v]])
     ap.add_argument("--top", type=int, default=25)
+    ap.add_argument("--cumulative", action="store_true",
+                    help="also the functions by cumulative-time difference")
+    ap.add_argument("--counts", action="store_true",
+                    help="also each render's exact work (_WorkCounts; one render each, not profiled)")
     args = ap.parse_args(argv)
     extra = {} if args.glossy_samples is None else {"glossy_samples": args.glossy_samples}
     settings = RenderSettings(visibility_grid=False, processes=False, threads=1, **extra)
@@ -87,9 +152,9 @@ def main(argv=None):
             times = own_times(stats)
             total = sum(t for t, _ in times.values())
             if name not in best or total < best[name][0]:
-                best[name] = (total, times, result)
-    base_total, base, base_result = best[names[0]]
-    total, times, result = best[names[1]]
+                best[name] = (total, times, result, own_times(stats, cumulative=True))
+    base_total, base, base_result, base_cum = best[names[0]]
+    total, times, result, cum = best[names[1]]
     print(f"{args.width}x{args.height}, {args.lights} lights, glossy samples "
           f"{settings.glossy_samples}, best of {args.repeat} under cProfile (one thread): "
           f"{names[0]} {base_total:.2f} s, {names[1]} {total:.2f} s ({100 * (total / base_total - 1):+.1f}%); "
@@ -105,6 +170,26 @@ def main(argv=None):
         t1, c1 = times.get(key, (0.0, 0))
         t0, c0 = base.get(key, (0.0, 0))
         print(f"  {t1 - t0:+.3f}  {t0:.3f} ({c0}) -> {t1:.3f} ({c1})  {_label(key)}")
+    if args.cumulative:
+        diff = sorted(set(base_cum) | set(cum), key=lambda k: -(cum.get(k, (0, 0))[0] - base_cum.get(k, (0, 0))[0]))
+        print(f"functions by cumulative-time difference ({names[1]} - {names[0]}), s (calls):")
+        for key in diff[:args.top]:
+            t1, c1 = cum.get(key, (0.0, 0))
+            t0, c0 = base_cum.get(key, (0.0, 0))
+            print(f"  {t1 - t0:+.3f}  {t0:.3f} ({c0}) -> {t1:.3f} ({c1})  {_label(key)}")
+    if args.counts:
+        work = {}
+        for name in names:
+            renderer = Renderer(scenes[name], threads=1)
+            try:
+                with _WorkCounts() as count:
+                    renderer.render(settings)
+            finally:
+                renderer.close()
+            work[name] = count
+        print("exact work per render (" + " / ".join(names) + "): " + ", ".join(
+            f"{f} {work[names[0]][f]:,} / {work[names[1]][f]:,} "
+            f"({100 * (work[names[1]][f] / max(work[names[0]][f], 1) - 1):+.1f}%)" for f in _WorkCounts.FIELDS))
     by_module = {}
     for key in keys:
         module = os.path.basename(key[0]) if key[0] != "~" else key[2].split(" ")[0]
