@@ -6,6 +6,7 @@ processes), each render --repeat times interleaved; prints the phases
 best of the rounds) differs most between the two, and their sum by module.
 
     .venv/bin/python tools/bench/profile_textures.py [--glossy-samples 0] [--repeat 2] [--variant textured] [--top 25]
+        [--cumulative] [--counts]
 
 The profiler's clock is this thread's CPU time (time.thread_time: other
 processes' load does not enter it). cProfile's own overhead (~1 us per
@@ -68,7 +69,9 @@ class _WorkCounts:
     pairs whose M*G is evaluated (cuts.gather_mgv), block-bound pairs
     (blockcuts.group_upper_bound_mg rows), single-point bound pairs
     (cuts.error_bounds), block bounds of blocks of one point against
-    blocks of several (blockcuts._group_errors), and the splits."""
+    blocks of several (blockcuts._group_errors), and the splits. The
+    block cuts' work only (the camera points): the glossy bounce's
+    secondary points are cut per point (lightcuts.PointCuts), not counted."""
 
     FIELDS = ("rounds", "mg_pairs", "block_bound_pairs", "point_bound_pairs", "block_entries_bounded",
               "one_point_entries_bounded", "splits")
