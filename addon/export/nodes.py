@@ -86,7 +86,7 @@ class TextureTable:
             return self.index_of[key]
         w, h = image.size
         if w * h == 0 or image.channels < 1:
-            self.warnings.append(f"Image '{image.name}': no pixels (missing file?); rendered black")
+            # (named by the node that uses it, ProgramBuilder._missing_texture)
             idx = None
         else:
             idx = self._add(image.name, image, image)
@@ -651,6 +651,20 @@ class ProgramBuilder:
         return self.emit("geometry", [], {"which": which}, varying=True)
 
     # textures -----------------------------------------------------------------
+    def _missing_texture(self, node, image, name):
+        """Output ``name`` (Color or Alpha) of an image texture node whose
+        image has no pixels (a missing, truncated, empty or unreadable file):
+        Cycles' missing texture, shader_nodes.TEX_IMAGE_MISSING (magenta,
+        alpha 1), as Cycles' image manager substitutes "a 1x1 pixels pink
+        image" for an image that fails to load (scene/image.cpp), named in a
+        warning with the node and the image's file."""
+        problem = (f"{node.name}: image '{image.name}' has no pixels (missing or unreadable file "
+                   f"'{image.filepath}'); rendered magenta, as Cycles' missing texture")
+        if problem not in self.problems:  # (once for its Color and Alpha outputs)
+            self.problems.append(problem)
+        r, g, b, a = shader_nodes.TEX_IMAGE_MISSING
+        return self.emit("const", [[r, g, b]]) if name == "Color" else self.emit("const", [[a]])
+
     def _n_ShaderNodeTexImage(self, node, sock, name, feeds):
         image = node.image
         if image is None:
@@ -670,7 +684,7 @@ class ProgramBuilder:
             self.problems.append(f"projection {node.projection} of {node.name} is not supported (flat)")
         idx = self.textures.index(image)
         if idx is None:
-            return self.emit("const", [[0.0, 0.0, 0.0]]) if name == "Color" else self.emit("const", [[1.0]])
+            return self._missing_texture(node, image, name)
         interp = node.interpolation
         if interp not in ("Linear", "Closest"):
             self.problems.append(f"interpolation '{interp}' of {node.name} is rendered as Linear")
@@ -695,7 +709,7 @@ class ProgramBuilder:
             return self.emit("const", [[0.0, 0.0, 0.0]]) if name == "Color" else self.emit("const", [[1.0]])
         idx = self.textures.index(image)
         if idx is None:
-            return self.emit("const", [[0.0, 0.0, 0.0]]) if name == "Color" else self.emit("const", [[1.0]])
+            return self._missing_texture(node, image, name)
         interp = node.interpolation
         if interp not in ("Linear", "Closest"):
             self.problems.append(f"interpolation '{interp}' of {node.name} is rendered as Linear")

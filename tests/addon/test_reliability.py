@@ -11,7 +11,7 @@ import bpy
 import numpy as np
 import pytest
 
-from blender_scenes import add_point_light, basic_scene, render_lightcuts
+from blender_scenes import add_point_light, basic_scene, render_exr_with_lightcuts, render_lightcuts
 
 
 def _warnings(record):
@@ -118,3 +118,69 @@ def test_cli_blend_argument_a_folder_is_named_as_one(tmp_path):
     assert proc.returncode == 2, proc.stdout + proc.stderr
     assert "is a folder, expected a .blend file" in proc.stderr and "Traceback" not in proc.stderr
     assert not out.exists() or os.listdir(out) == []
+
+
+def _image_textured_floor(scene, tmp_path, damage):
+    """basic_scene with the floor's Diffuse colour from an Image Texture of
+    a 4x4 grey PNG (UV-mapped), then the file damaged (``damage``:
+    "missing" removes it, "corrupt" replaces it with its first 40 bytes)
+    and the image reloaded; the point light a point (radius 0), so one
+    Cycles sample per pixel is its converged direct light."""
+    floor, box = basic_scene(scene)
+    path = str(tmp_path / f"{damage}.png")
+    src = bpy.data.images.new("src", 4, 4)
+    src.pixels.foreach_set(np.full(64, 0.5, np.float32))
+    src.filepath_raw, src.file_format = path, 'PNG'
+    src.save()
+    bpy.data.images.remove(src)
+    image = bpy.data.images.load(path, check_existing=False)
+    image.name = f"{damage}.png"
+    if damage == "missing":
+        os.remove(path)
+    else:
+        data = open(path, "rb").read()
+        with open(path, "wb") as f:
+            f.write(data[:40])
+    image.reload()
+    assert image.size[0] * image.size[1] == 0  # Blender could not read it
+    floor.data.uv_layers.new(name="UVMap")
+    mat = bpy.data.materials.new("Textured")
+    nodes, links = mat.node_tree.nodes, mat.node_tree.links
+    for n in list(nodes):
+        nodes.remove(n)
+    tex = nodes.new('ShaderNodeTexImage')
+    tex.name = "Wood"
+    tex.image = image
+    bsdf = nodes.new('ShaderNodeBsdfDiffuse')
+    links.new(tex.outputs["Color"], bsdf.inputs["Color"])
+    links.new(bsdf.outputs[0], nodes.new('ShaderNodeOutputMaterial').inputs["Surface"])
+    floor.data.materials.append(mat)
+    scene.objects["Light"].data.shadow_soft_size = 0.0
+    return image
+
+
+@pytest.mark.parametrize("damage", ["missing", "corrupt"])
+def test_missing_or_corrupt_image_renders_as_cycles(empty_scene, tmp_path, damage):
+    """An Image Texture whose file is missing or corrupt renders as Cycles
+    5.0.1 renders it, magenta (Cycles' image manager puts a 1x1 pink image
+    in its place; shader_nodes.TEX_IMAGE_MISSING, the UDIM path's colour),
+    with a warning naming the material, the node and the image. Before:
+    rendered black (the floor 0 where Cycles has (k, 0, k)). Against a
+    Cycles render of the same scene (direct light, pixel-centre filter)."""
+    from tools.bench.cycles_reference import cycles_settings, read_rgb
+    scene = empty_scene
+    _image_textured_floor(scene, tmp_path, damage)
+    img, record = render_exr_with_lightcuts(scene, tmp_path / "lightcuts.exr")
+    cycles_settings(scene, samples=1)
+    scene.cycles.filter_width = 0.01  # the pixel centre, as the Lightcuts engine at spp 1
+    scene.render.filepath = str(tmp_path / "cycles.exr")
+    bpy.ops.render.render(write_still=True)
+    ref = read_rgb(str(tmp_path / "cycles.exr"))
+    lit = ref.sum(-1) > 0.05 * ref.sum(-1).max()
+    floor = lit & (ref[..., 1] < 1e-4 * ref[..., 0])       # Cycles' magenta pixels (G = 0)
+    assert floor.sum() > 200, floor.sum()
+    print(f"{damage}: Cycles floor mean {ref[floor].mean(0)}, Lightcuts {img[floor].mean(0)}")
+    np.testing.assert_allclose(img[floor], ref[floor], rtol=1e-3, atol=1e-4)
+    warnings = _warnings(record)
+    assert any("'Textured'" in m and "Wood" in m and f"'{damage}.png'" in m and "magenta" in m
+               for m in warnings), warnings
