@@ -435,8 +435,34 @@ class _ParticleHits:
     alpha: np.ndarray
 
 
-def _surface_hits(scene, tracer, origin, direction, power, source, offset, geo_normals) -> _ParticleHits:
-    """Trace one bounce of particles (R rows) to the surfaces they meet.
+# Particles traced between two cancel checks within a bounce (Esc / SIGTERM
+# wait for at most one chunk: a bounce of a 4,194,304 VPL budget is millions
+# of particles). The chunks draw no random numbers and their hits are put
+# back in the unchunked order, so the VPLs do not depend on it.
+PARTICLE_CHUNK = 65536
+
+
+def _surface_hits(scene, tracer, origin, direction, power, source, offset, geo_normals,
+                  cancel=None) -> _ParticleHits:
+    """_surface_hits_of over chunks of PARTICLE_CHUNK particles, with the
+    cancel check (cancel.check) before each chunk; the rows as one call
+    over all R particles gives them (each layer's hits of every chunk in
+    particle order, then the next layer's), bit for bit."""
+    r = origin.shape[0]
+    chunks = []
+    for start in range(0, max(r, 1), PARTICLE_CHUNK):
+        check_cancel(cancel)
+        rows = slice(start, start + PARTICLE_CHUNK)
+        chunks.append(_surface_hits_of(scene, tracer, origin[rows], direction[rows], power[rows],
+                                       source[rows], offset, geo_normals))
+    # layer by layer, chunk by chunk: the unchunked call's order
+    parts = [c[layer] for layer in range(max(len(c) for c in chunks)) for c in chunks if layer < len(c)]
+    return _ParticleHits(*[np.concatenate(col) if len(parts) > 1 else col[0] for col in zip(*parts)])
+
+
+def _surface_hits_of(scene, tracer, origin, direction, power, source, offset, geo_normals) -> list:
+    """Trace one bounce of particles (R rows) to the surfaces they meet:
+    per transparent layer, the tuple of _ParticleHits' columns of its hits.
 
     Blender's alpha mixes a surface's BSDF (weight alpha) with a transparent
     BSDF (weight 1 - alpha), as Cycles renders it: of the flux Phi arriving,
@@ -472,14 +498,13 @@ def _surface_hits(scene, tracer, origin, direction, power, source, offset, geo_n
         direction = wi[on]
         power = arriving[on] * (1.0 - alpha[on])[:, None]
         source = source[hit][on]
-    cols = [np.concatenate(c) if len(parts) > 1 else c[0] for c in zip(*parts)]
-    return _ParticleHits(*cols)
+    return parts
 
 
 def _trace(scene, tracer, n, bounces, rng, russian_roulette, offset, geo_normals, cancel=None):
     """Trace n particles for ``bounces`` diffuse bounces. Returns the VPL
     arrays (float64 / int8) and per-batch statistics. cancel: checked before
-    every bounce (cancel.check)."""
+    every chunk of PARTICLE_CHUNK particles of every bounce (cancel.check)."""
     origin, direction, power, per_kind, source = _emit(scene, n, rng, offset)
     out_pos, out_nrm, out_int, out_bounce, out_src = [], [], [], [], []
     from .lightsets import particle_rules
@@ -489,8 +514,7 @@ def _trace(scene, tracer, n, bounces, rng, russian_roulette, offset, geo_normals
     for bounce in range(1, bounces + 1):
         if origin.shape[0] == 0:
             break
-        check_cancel(cancel)
-        met = _surface_hits(scene, tracer, origin, direction, power, source, offset, geo_normals)
+        met = _surface_hits(scene, tracer, origin, direction, power, source, offset, geo_normals, cancel)
         # the flux meeting a BSDF: alpha Phi of what arrives (opaque: all);
         # escaped: the rest (missed everything, or absorbed past the layers)
         arriving = met.power * met.alpha[:, None]
@@ -545,8 +569,8 @@ def generate_vpls(scene, tracer, n_vpls: int, bounces: int = 1, seed: int = 0,
     the module docstring); False: every path continues with power rho Phi.
     max_particles: cap on the particles traced (default 64 * n_vpls), for
     scenes where most particles escape.
-    cancel: a callback checked before every bounce of every batch; True
-    raises cancel.Cancelled.
+    cancel: a callback checked before every chunk of PARTICLE_CHUNK
+    particles of every bounce of every batch; True raises cancel.Cancelled.
 
     Returns VPLs; ``stats`` holds n_vpls, n_target, n_particles, n_pilot,
     particles_per_kind, per_bounce (list of dicts: rays, hits, vpls and the
