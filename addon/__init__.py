@@ -17,7 +17,7 @@ bl_info = {
     "support": "COMMUNITY",
 }
 
-from . import bake, engine, properties, ui, version_update  # noqa: E402
+from . import bake, engine, properties, ui, version_update, write_check  # noqa: E402
 
 _registered = False
 
@@ -31,6 +31,7 @@ def register():
     ui.register()
     bake.register()
     version_update.register()
+    write_check.register()
     _registered = True
 
 
@@ -38,6 +39,7 @@ def unregister():
     global _registered
     if not _registered:
         return
+    write_check.unregister()
     version_update.unregister()
     bake.unregister()
     ui.unregister()

@@ -184,3 +184,86 @@ def test_missing_or_corrupt_image_renders_as_cycles(empty_scene, tmp_path, damag
     warnings = _warnings(record)
     assert any("'Textured'" in m and "Wood" in m and f"'{damage}.png'" in m and "magenta" in m
                for m in warnings), warnings
+
+
+WRITE_STILL = """
+import sys
+import bpy
+sys.path.insert(0, {here!r})
+from blender_scenes import basic_scene
+bpy.ops.wm.read_factory_settings(use_empty=True)
+import lightcuts_addon
+lightcuts_addon.register()
+from lightcuts_addon import write_check
+scene = bpy.context.scene
+basic_scene(scene)
+scene.render.engine = 'LIGHTCUTS'
+scene.render.resolution_x, scene.render.resolution_y = 48, 36
+scene.render.resolution_percentage = {percentage}
+scene.render.image_settings.file_format = 'PNG'
+scene.render.filepath = {path!r}
+scene.frame_start = scene.frame_end = 1
+bpy.ops.render.render(write_still=True, animation={animation})
+print("failed writes:", len(write_check.STATE.failed))
+"""
+
+
+def _write_still(path, percentage, fsize=None, animation=False):
+    """A bpy-module process rendering basic_scene with write_still (what
+    blender -b -E LIGHTCUTS -f 1 runs) to ``path``, its files limited to
+    ``fsize`` bytes (RLIMIT_FSIZE: writes past it fail with EFBIG, as on a
+    full disk; Python ignores SIGXFSZ)."""
+    import resource
+    import subprocess
+    import sys
+
+    def limit():
+        if fsize is not None:
+            resource.setrlimit(resource.RLIMIT_FSIZE, (fsize, fsize))
+    script = WRITE_STILL.format(here=os.path.dirname(os.path.abspath(__file__)), percentage=percentage,
+                                path=str(path), animation=animation)
+    env = dict(os.environ, LIGHTCUTS_CACHE_DIR=os.path.join(os.path.dirname(str(path)), "cache"))
+    return subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300,
+                          preexec_fn=limit, env=env)
+
+
+@pytest.mark.parametrize("animation", [False, True])
+def test_write_still_on_a_full_disk_is_reported(tmp_path, animation):
+    """Blender's own writer on a full disk (still, and -a with a ####
+    name) says 'Saved', returns normally
+    and leaves a truncated PNG where the previous one was (Cycles alike:
+    the writer is Blender's). The add-on's render_write handler reads the
+    file back and prints an error naming it on stderr (before: nothing
+    but 'Saved'); a write that succeeds reports nothing."""
+    # (-a: render.filepath 'frame_####' writes frame_0001.png)
+    target = tmp_path / ("frame_####" if animation else "frame.png")
+    path = tmp_path / ("frame_0001.png" if animation else "frame.png")
+    ok = _write_still(target, 100, animation=animation)
+    assert ok.returncode == 0, ok.stdout + ok.stderr
+    assert "failed writes: 0" in ok.stdout and "Lightcuts:" not in ok.stderr, ok.stderr
+    size = path.stat().st_size
+    full = _write_still(target, 400, fsize=size + 1024, animation=animation)
+    out = full.stdout + full.stderr
+    assert "Saved:" in out, out                          # Blender's message, as before
+    assert path.stat().st_size == size + 1024            # truncated at the limit (Blender's in-place write)
+    assert "failed writes: 1" in full.stdout, out
+    assert f"Error: Lightcuts: cannot write {path}" in full.stderr and "lightcuts-render" in full.stderr, out
+    assert "Traceback" not in full.stderr, full.stderr
+
+
+def test_a_failed_write_exits_1_in_blender_background_only(monkeypatch):
+    """The atexit hook ends Blender's background process (blender -b) with
+    code 1 after a failed write; never a bpy-module program (this one), nor
+    without a failure. (Blender's own program is not on this machine: the
+    hook is called here with blender_background stood in for.)"""
+    from lightcuts_addon import write_check
+    codes = []
+    monkeypatch.setattr(write_check.os, "_exit", codes.append)
+    monkeypatch.setattr(write_check.STATE, "failed", [])
+    write_check._exit_failed()
+    monkeypatch.setattr(write_check.STATE, "failed", ["Lightcuts: cannot write x.png"])
+    write_check._exit_failed()                           # the bpy module: bpy.app.module
+    assert codes == [] and not write_check.blender_background()
+    monkeypatch.setattr(write_check, "blender_background", lambda: True)
+    write_check._exit_failed()
+    assert codes == [1]
