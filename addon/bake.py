@@ -1,5 +1,6 @@
 """Node graphs the core does not evaluate (an Environment or IES texture on a surface...)
 baked to images with Blender's own Cycles bake, then looked up per hit.
+(The world's graph: addon/bake_world.py, called from bake_procedurals.)
 
 For every mesh object with a UV map and every material socket fed by an
 unsupported node (addon/export/nodes.py names them), the socket's value is
@@ -187,6 +188,15 @@ def bake_procedurals(scene, resolution=BAKE_RESOLUTION) -> tuple[int, list[str]]
                 continue
             _tag(image, material, node, out)
             baked += 1
+    # the world's graph, when it has nodes the program does not evaluate
+    # (a Sky Texture of another type than Preetham): addon/bake_world.py
+    from . import bake_world
+    from .export import world as world_export
+    if scene.world is not None and world_export.graph_bake_sources(scene.world):
+        image, now, warning = bake_world.bake_world(scene, world_export.GRAPH_MAP_WIDTH)
+        baked += int(now)
+        if warning:
+            warnings.append(warning)
     return baked, warnings
 
 

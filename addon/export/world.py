@@ -51,9 +51,12 @@ under the world only):
   then as an Environment Texture's map (identity lookup, Linear). A graph
   that reads Light Path is tabulated twice: camera rays see its camera-ray
   value, the lights take its PATH_RAY_EMISSION value (Cycles' background
-  light). A constant graph is a uniform sky. The nodes it cannot evaluate
-  (a Sky Texture other than Preetham, Texture Coordinate's Camera /
-  Window) are named by nodes.py and take the socket's own value.
+  light). A constant graph is a uniform sky. A graph with nodes the
+  program does not evaluate (a Sky Texture other than Preetham, Texture
+  Coordinate's Camera / Window) is the Cycles bake of the whole world
+  (addon/bake_world.py, before the render) when there is one; else (not
+  baked yet, or the graph reads Light Path) nodes.py names them and they
+  take the socket's own value.
 - Uniform light: ``lightcuts_core.conversions.uniform_sky_to_directional``
   over the whole sphere (``budget`` directions, each L * 4 pi / budget W/m^2),
   so a plane gets pi L from its upper hemisphere. Strength 0 or a black
@@ -336,6 +339,52 @@ def _world_context(direction, textures, path):
                                 textures=textures, path=path)
 
 
+def _graph_program(output):
+    """(builder, TextureTable, shader_nodes.Program or None, reads Light Path)
+    of the world graph feeding ``output``'s Surface."""
+    from lightcuts_core import shader_nodes
+    from . import nodes
+    textures = nodes.TextureTable()
+    # (the world as the builder's material: the nodes it does not evaluate
+    # are collected in bake_sources; no surface bake is looked up for them)
+    builder = _world_builder_class()(textures, output.id_data)
+    builder.ignore_baked = True
+    surface = builder.follow(output.inputs["Surface"])[0]
+    if surface is None:
+        return builder, textures, None, False
+    program = shader_nodes.Program(builder.ops, builder.n, surface, sorted(builder.attributes),
+                                   sorted(builder.texture_ids)).check()
+    return builder, textures, program, any(op.kind == "light_path" for op in program.ops)
+
+
+def graph_bake_sources(world) -> list:
+    """(node, output socket) of ``world``'s graph that the program does not
+    evaluate and a Cycles bake of the world can (addon/bake_world.py);
+    empty when there are none or the graph reads Light Path."""
+    tree = getattr(world, "node_tree", None)
+    output = _active_output(tree) if tree is not None else None
+    if output is None or _follow(output.inputs["Surface"])[0] is None:
+        return []
+    builder, _, program, reads_path = _graph_program(output)
+    return [] if program is None or reads_path else builder.bake_sources
+
+
+def _baked_map(world):
+    """(H,W,3) float32 the world's Cycles-baked map (addon/bake_world.py), row
+    0 at the top, or None when it is not baked (or outside the add-on)."""
+    try:
+        from .. import bake_world
+    except ImportError:
+        return None
+    image = bake_world.baked_world_image(world, GRAPH_MAP_WIDTH)
+    if image is None:
+        return None
+    w, h = image.size[:]
+    if (w, h) != (GRAPH_MAP_WIDTH, GRAPH_MAP_WIDTH // 2):
+        return None
+    return _image_pixels(image, "baked map", [])
+
+
 def _graph_map(world, output, warnings):
     """The world's node graph from ``output``'s Surface, evaluated with the
     surfaces' node program (addon/export/nodes.py, lightcuts_core.
@@ -344,21 +393,22 @@ def _graph_map(world, output, warnings):
     of the lighting paths when the graph reads Light Path), or None when the
     program cannot be built."""
     from lightcuts_core import path_state, shader_nodes
-    from . import nodes
-    textures = nodes.TextureTable()
-    builder = _world_builder_class()(textures, None)
-    surface = builder.follow(output.inputs["Surface"])[0]
+    builder, textures, program, reads_path = _graph_program(output)
+    baked = _baked_map(world) if builder.bake_sources and not reads_path else None
+    if baked is not None:
+        # nodes the program does not evaluate (a Sky Texture of another type
+        # than Preetham): the whole graph baked by Cycles (addon/bake_world.py)
+        return {"image": baked, "light": None}
     for problem in builder.problems + textures.warnings:
-        problem = problem.replace(" (Render > Bake Lightcuts Procedurals bakes it)", "")
+        if reads_path:
+            problem = problem.replace(" (Render > Bake Lightcuts Procedurals bakes it)",
+                                      " (a world graph that reads Light Path is not baked)")
         warnings.append(f"World '{world.name}': {problem}")
-    if surface is None:
+    if program is None:
         return None
-    program = shader_nodes.Program(builder.ops, builder.n, surface, sorted(builder.attributes),
-                                   sorted(builder.texture_ids)).check()
     width = GRAPH_MAP_WIDTH
     height = width // 2
     direction = graph_directions(height, width)
-    reads_path = any(op.kind == "light_path" for op in program.ops)
 
     def tabulate(path):
         ctx = _world_context(direction, textures.textures, path)

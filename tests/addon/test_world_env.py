@@ -78,8 +78,10 @@ def _geometry_mask(scene):
     return (prim >= 0).reshape(scene.render.resolution_y, scene.render.resolution_x)
 
 
-def _exact(kind):
+def _exact(kind, prepare=None):
     scene = env_scenes.build_env_scene(kind)
+    if prepare is not None:
+        prepare(scene)
     depsgraph = bpy.context.evaluated_depsgraph_get()
     arrays, world_color, warnings = check_units.export_all(depsgraph, BUDGET, 0)
     tri, albedo = check_units.scene_triangles(depsgraph)
@@ -485,7 +487,7 @@ def test_graph_worlds_warn_only_for_what_is_left():
             seen, lighting = light["image"].reshape(-1, 3), light["light"].reshape(-1, 3)
             np.testing.assert_allclose(seen, np.broadcast_to(env_scenes.SEEN, seen.shape), rtol=1e-6)
             np.testing.assert_allclose(lighting, np.broadcast_to(env_scenes.LIGHTING, seen.shape), rtol=1e-6)
-        else:
+        else:   # (until baked: test_multiple_scattering_sky_world_baked_matches_cycles)
             assert len(warnings) == 1 and "'Sky'" in warnings[0] and "MULTIPLE_SCATTERING" in warnings[0], warnings
 
 
@@ -511,5 +513,59 @@ def test_graph_world_matches_cycles_engine_and_is_seen(kind, addon, tmp_path):
     seen = check_units.compare(img[~mask][None], ref[~mask][None])
     print(f"lightcuts env {kind} background (seen by camera rays): mean |rel err| "
           f"{100 * seen['mean_rel_err']:.3f}%, bias {100 * seen['bias']:+.3f}%, {seen['pixels']} px")
+    assert seen["pixels"] > 100
+    assert seen["mean_rel_err"] <= SEEN_MEAN_REL_ERR and abs(seen["bias"]) <= SEEN_BIAS, seen
+
+
+def test_world_bake_is_the_world_along_each_texel_direction(monkeypatch):
+    """addon/bake_world.py (Cycles' ENVIRONMENT bake on the texel-centre
+    mesh) against the program's own Preetham sky (lightcuts_core.sky, an
+    independent implementation) at a 64 x 32 map: measured max 0.27%, mean
+    0.08% of the texel's radiance (Cycles' float math); a bake looking along
+    -D instead would differ by ~64%."""
+    from importlib import import_module
+    bake_world = import_module("addon.bake_world")
+    world_mod = check_units.world_mod
+    scene = env_scenes.build_env_scene("sky_preetham")
+    monkeypatch.setattr(world_mod, "GRAPH_MAP_WIDTH", 64)
+    image, now, warning = bake_world.bake_world(scene, 64)
+    try:
+        assert image is not None and now and warning is None, warning
+        baked = world_mod._image_pixels(image, "", [])
+        ours = world_mod._graph_map(scene.world, world_mod._active_output(scene.world.node_tree), [])["image"]
+        rel = np.abs(baked - ours).max(-1) / ours.max(-1)
+        print(f"bake vs program, Preetham 64x32: max {100 * rel.max():.3f}%, mean {100 * rel.mean():.3f}%")
+        assert rel.max() < 0.005 and rel.mean() < 0.002
+        assert bake_world.bake_world(scene, 64)[1] is False            # cached: not baked again
+    finally:
+        bpy.data.images.remove(image)
+
+
+def test_multiple_scattering_sky_world_baked_matches_cycles(addon, tmp_path):
+    """A Multiple Scattering sky (Cycles' precomputed tables: not in the
+    core) baked by addon/bake_world.py before the render (bake.render_init,
+    as background renders do; here bake_procedurals directly for the exact
+    check), then lit and seen as its map, no warning left; against
+    tests/data/env_sky_multiple.exr (2,048 spp)."""
+    from importlib import import_module
+    bake = import_module(addon.__name__ + ".bake")
+    def prepare(scene):
+        baked, bake_warnings = bake.bake_procedurals(scene)
+        assert baked == 1 and not bake_warnings, bake_warnings
+        radiance, light, warnings = check_units.world_mod.world_light(scene.world)
+        assert not warnings and light is not None, warnings
+
+    scene, img, warnings = _exact("sky_multiple", prepare)
+    assert not warnings, warnings
+    mask = _geometry_mask(scene)
+    stats = _compare("sky_multiple", scene, img, "exact", mask)
+    assert stats["mean_rel_err"] <= GRAPH_MEAN_REL_ERR and abs(stats["bias"]) <= GRAPH_BIAS, stats
+    scene, img = _graph_engine("sky_multiple", addon, tmp_path)
+    stats = _compare("sky_multiple", scene, img, "lightcuts", mask)
+    assert stats["mean_rel_err"] <= GRAPH_MEAN_REL_ERR and abs(stats["bias"]) <= GRAPH_BIAS, stats
+    ref = _reference("sky_multiple")
+    seen = check_units.compare(img[~mask][None], ref[~mask][None])
+    print(f"lightcuts env sky_multiple background: mean |rel err| {100 * seen['mean_rel_err']:.3f}%, "
+          f"bias {100 * seen['bias']:+.3f}%, {seen['pixels']} px")
     assert seen["pixels"] > 100
     assert seen["mean_rel_err"] <= SEEN_MEAN_REL_ERR and abs(seen["bias"]) <= SEEN_BIAS, seen
