@@ -96,12 +96,15 @@ def main(argv=None):
     ap.add_argument("--rays", type=int, default=8)
     ap.add_argument("--translate", type=float, default=1e4)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--scenes", default="conference,room")
+    ap.add_argument("--scenes", default="conference,room", help="conference, room or a saved .npz scene")
     ap.add_argument("--ks", default=",".join(f"{k:g}" for k in KS), help="the k to measure")
     a = ap.parse_args(argv)
     rng = np.random.default_rng(a.seed)
     for name in a.scenes.split(","):
-        if name == "conference":
+        if name.endswith(".npz"):             # (a saved scene: e.g. tools.bench.city's city.npz)
+            from lightcuts_core.scene import load_scene
+            scene = load_scene(name)
+        elif name == "conference":
             from tools.bench.objscene import conference_scene
             scene = conference_scene(n_lights=64)
         else:
