@@ -6,7 +6,22 @@ processes), each render --repeat times interleaved; prints the phases
 best of the rounds) differs most between the two, and their sum by module.
 
     .venv/bin/python tools/bench/profile_textures.py [--glossy-samples 0] [--repeat 2] [--variant textured] [--top 25]
-        [--cumulative] [--counts]
+        [--cumulative] [--counts] [--scales]
+
+--repeat 0: no profile (--scales and --counts only). --error: the
+renders' RenderSettings.error (--counts at a raised error: what a
+threshold raised by that factor everywhere saves, an upper bound on
+--scales' gains).
+
+--scales asks what a per-point split of the
+block criterion would gain over BlockCuts.thresholds' material scale s_p
+(blockcuts._material_scale), on the final estimates of the lit 16-point
+blocks: (a) for diffuse-only blocks, s_p as the luminance ratio
+lum(rho_d(p)) / lum(max rho_d) (exact for white lights) instead of the
+largest channel ratio; (b) for blocks with a GGX point (s_p = 1 there),
+the diffuse part of the bound scaled by the point's diffuse ratio a_p
+(max_p a_p / L_p against max_p s_p / L_p: the most the diffuse part's
+threshold could rise; the GGX part keeps max_p 1 / L_p).
 
 The profiler's clock is this thread's CPU time (time.thread_time: other
 processes' load does not enter it). cProfile's own overhead (~1 us per
@@ -124,9 +139,83 @@ class _WorkCounts:
         return False
 
 
+class _CaughtCuts:
+    """The BlockCuts of one render, caught at their finish (while entered)."""
+
+    def __enter__(self):
+        from lightcuts_core import blockcuts
+        self.cuts, self._finish = [], blockcuts.BlockCuts.finish
+        finish, cuts = self._finish, self.cuts
+
+        def finish_w(self_):
+            cuts.append(self_)
+            return finish(self_)
+        blockcuts.BlockCuts.finish = finish_w
+        return self
+
+    def __exit__(self, *exc):
+        from lightcuts_core import blockcuts
+        blockcuts.BlockCuts.finish = self._finish
+
+
+def scale_gains(cuts, size=16):
+    """(luminance-ratio gains (B1,), diffuse-part gains (B2,), GGX points,
+    points) over the lit blocks of `size` points of the BlockCuts `cuts`:
+    the ratio of the current max_p s_p / L_p to the alternative's (see the
+    module doc, --scales); 1 = no gain."""
+    from lightcuts_core.blockcuts import _G_DIFFUSE, floored
+    from lightcuts_core.shading import luminance
+    lum_gain, diffuse_gain, n_ggx, n_points = [], [], 0, 0
+    for bc in cuts:
+        g = bc.groups
+        p = g.points
+        act = np.flatnonzero(g.active)
+        act = act[(g.end[act] - g.start[act]) == size]
+        if act.size == 0:
+            continue
+        rep = np.repeat(act, size)
+        idx = g.start[rep] + np.tile(np.arange(size), act.size)
+        lum = floored(bc.lum, bc.floor)[idx]
+        s = g.scale[idx]
+        top = g.table[rep][:, _G_DIFFUSE]
+        diffuse = p.diffuse[idx]
+        a = np.max(np.divide(diffuse, top, out=np.zeros_like(diffuse), where=top > 0), axis=1)
+        ggx = p.ggx_lobe[idx] if p.ggx_lobe is not None else np.zeros(idx.size, bool)
+        phong = p.phong[idx]
+        n_ggx += int(ggx.sum())
+        n_points += idx.size
+        lit = (lum > 0).reshape(-1, size).all(1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            current = (s / lum).reshape(-1, size).max(1)
+            s_lum = luminance(diffuse) / np.maximum(luminance(top), np.float32(1e-30))
+            by_lum = (s_lum / lum).reshape(-1, size).max(1)
+            by_diffuse = (a / lum).reshape(-1, size).max(1)
+        has_ggx = ggx.reshape(-1, size).any(1)
+        plain = lit & ~has_ggx & ~phong.reshape(-1, size).any(1)
+        lum_gain.append(current[plain] / by_lum[plain])
+        diffuse_gain.append(current[lit & has_ggx] / by_diffuse[lit & has_ggx])
+    return np.concatenate(lum_gain), np.concatenate(diffuse_gain), n_ggx, n_points
+
+
 def _label(key):
     path, line, name = key
     return f"{os.path.basename(path)}:{line}({name})"
+
+
+def print_counts(scenes, names, settings):
+    """Prints each render's exact work (_WorkCounts), one render each."""
+    work = {}
+    for name in names:
+        renderer = Renderer(scenes[name], threads=1)
+        try:
+            with _WorkCounts() as count:
+                renderer.render(settings)
+        finally:
+            renderer.close()
+        work[name] = count
+    print(f"exact work per render at error {settings.error:g} (" + " / ".join(names) + "): " + ", ".join(
+        f"{f} {work[names[0]][f]:,} / {work[names[1]][f]:,} "
+        f"({100 * (work[names[1]][f] / max(work[names[0]][f], 1) - 1):+.1f}%)" for f in _WorkCounts.FIELDS))
 
 
 def main(argv=None):
@@ -142,12 +231,38 @@ def main(argv=None):
                     help="also the functions by cumulative-time difference")
     ap.add_argument("--counts", action="store_true",
                     help="also each render's exact work (_WorkCounts; one render each, not profiled)")
+    ap.add_argument("--error", type=float, default=None, help="RenderSettings.error (default: the engine's)")
+    ap.add_argument("--scales", action="store_true",
+                    help="also what a per-point split of the block criterion would gain (module doc)")
     args = ap.parse_args(argv)
     extra = {} if args.glossy_samples is None else {"glossy_samples": args.glossy_samples}
+    if args.error is not None:
+        extra["error"] = args.error
     settings = RenderSettings(visibility_grid=False, processes=False, threads=1, **extra)
     names = ["plain nodes", args.variant]
     scenes = {name: textured(testscenes.room_with_point_lights(args.lights, args.width, args.height),
                              *VARIANTS[name]) for name in names}
+    if args.scales:
+        for name in names:
+            renderer = Renderer(scenes[name], threads=1)
+            try:
+                with _CaughtCuts() as caught:
+                    renderer.render(settings)
+            finally:
+                renderer.close()
+            by_lum, by_diffuse, n_ggx, n_points = scale_gains(caught.cuts)
+
+            def summary(x):
+                return (f"{x.size} blocks, median {np.median(x):.4f}, p90 {np.percentile(x, 90):.4f}, "
+                        f"mean {x.mean():.4f}") if x.size else "no blocks"
+            print(f"{name}: points in lit and unlit 16-point blocks {n_points:,} (GGX {n_ggx:,}); "
+                  f"threshold gains (current max_p s_p/L_p over the alternative's): (a) luminance ratio, "
+                  f"diffuse-only blocks: {summary(by_lum)}; (b) diffuse ratio a_p on the diffuse part, "
+                  f"blocks with a GGX point: {summary(by_diffuse)}")
+    if args.repeat == 0:
+        if args.counts:
+            print_counts(scenes, names, settings)
+        return
     best = {}
     for round_ in range(args.repeat):
         for name in (names if round_ % 2 == 0 else names[::-1]):
@@ -181,18 +296,7 @@ def main(argv=None):
             t0, c0 = base_cum.get(key, (0.0, 0))
             print(f"  {t1 - t0:+.3f}  {t0:.3f} ({c0}) -> {t1:.3f} ({c1})  {_label(key)}")
     if args.counts:
-        work = {}
-        for name in names:
-            renderer = Renderer(scenes[name], threads=1)
-            try:
-                with _WorkCounts() as count:
-                    renderer.render(settings)
-            finally:
-                renderer.close()
-            work[name] = count
-        print("exact work per render (" + " / ".join(names) + "): " + ", ".join(
-            f"{f} {work[names[0]][f]:,} / {work[names[1]][f]:,} "
-            f"({100 * (work[names[1]][f] / max(work[names[0]][f], 1) - 1):+.1f}%)" for f in _WorkCounts.FIELDS))
+        print_counts(scenes, names, settings)
     by_module = {}
     for key in keys:
         module = os.path.basename(key[0]) if key[0] != "~" else key[2].split(" ")[0]
