@@ -307,6 +307,7 @@ def _world_builder_class():
     from . import nodes
 
     class WorldProgramBuilder(nodes.ProgramBuilder):
+        unbakeable = False     # a node whose value a bake of the world would not give
         def _n_ShaderNodeBackground(self, node, sock, name, feeds):
             return self.emit("emission", [self.input(node, "Color", 'vector'),
                                           self.input(node, "Strength", 'float')])
@@ -318,6 +319,7 @@ def _world_builder_class():
             if name == "Reflection":
                 return self.emit("geometry", [], {"which": "incoming"}, varying=True)
             if name in ("Camera", "Window"):
+                self.unbakeable = True      # (nor is it the render camera's in a bake)
                 return self._unsupported(node, feeds, f"output '{name}' (in the world)")
             return super()._n_ShaderNodeTexCoord(node, sock, name, feeds)
     return WorldProgramBuilder
@@ -360,13 +362,15 @@ def _graph_program(output):
 def graph_bake_sources(world) -> list:
     """(node, output socket) of ``world``'s graph that the program does not
     evaluate and a Cycles bake of the world can (addon/bake_world.py);
-    empty when there are none or the graph reads Light Path."""
+    empty when there are none, or the graph reads Light Path or the
+    Texture Coordinate's Camera / Window (a bake has one ray kind and not
+    the render's camera)."""
     tree = getattr(world, "node_tree", None)
     output = _active_output(tree) if tree is not None else None
     if output is None or _follow(output.inputs["Surface"])[0] is None:
         return []
     builder, _, program, reads_path = _graph_program(output)
-    return [] if program is None or reads_path else builder.bake_sources
+    return [] if program is None or reads_path or builder.unbakeable else builder.bake_sources
 
 
 def _baked_map(world):
@@ -394,15 +398,17 @@ def _graph_map(world, output, warnings):
     program cannot be built."""
     from lightcuts_core import path_state, shader_nodes
     builder, textures, program, reads_path = _graph_program(output)
-    baked = _baked_map(world) if builder.bake_sources and not reads_path else None
+    bakeable = builder.bake_sources and not reads_path and not builder.unbakeable
+    baked = _baked_map(world) if bakeable else None
     if baked is not None:
         # nodes the program does not evaluate (a Sky Texture of another type
         # than Preetham): the whole graph baked by Cycles (addon/bake_world.py)
         return {"image": baked, "light": None}
     for problem in builder.problems + textures.warnings:
-        if reads_path:
+        if reads_path or builder.unbakeable:
+            why = "Light Path" if reads_path else "the Texture Coordinate's Camera / Window"
             problem = problem.replace(" (Render > Bake Lightcuts Procedurals bakes it)",
-                                      " (a world graph that reads Light Path is not baked)")
+                                      f" (a world graph that reads {why} is not baked)")
         warnings.append(f"World '{world.name}': {problem}")
     if program is None:
         return None

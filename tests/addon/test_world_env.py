@@ -569,3 +569,32 @@ def test_multiple_scattering_sky_world_baked_matches_cycles(addon, tmp_path):
           f"bias {100 * seen['bias']:+.3f}%, {seen['pixels']} px")
     assert seen["pixels"] > 100
     assert seen["mean_rel_err"] <= SEEN_MEAN_REL_ERR and abs(seen["bias"]) <= SEEN_BIAS, seen
+
+
+def test_world_graph_not_bakeable_is_named_without_the_bake_hint():
+    """A Multiple Scattering sky in a graph that also reads Light Path (one
+    ray kind per bake) or the Texture Coordinate's Window (not the render
+    camera's in a bake) is not baked: graph_bake_sources is empty and the
+    sky's warning says why instead of pointing at the bake."""
+    world_mod = check_units.world_mod
+    scene = env_scenes.build_env_scene("sky_multiple")
+    tree = scene.world.node_tree
+    assert world_mod.graph_bake_sources(scene.world)                  # alone: bakeable
+    sky = tree.nodes["Sky"]
+    mix = tree.nodes.new("ShaderNodeMix")
+    mix.data_type = "RGBA"
+    sockets = {s.identifier: s for s in mix.inputs}
+    tree.links.new(sky.outputs["Color"], sockets["A_Color"])
+    tree.links.new(next(o for o in mix.outputs if o.identifier == "Result_Color"),
+                   next(n for n in tree.nodes if n.bl_idname == "ShaderNodeBackground").inputs["Color"])
+    for what, output in (("Light Path", ("ShaderNodeLightPath", "Is Camera Ray")),
+                         ("Window", ("ShaderNodeTexCoord", "Window"))):
+        node = tree.nodes.new(output[0])
+        link = tree.links.new(node.outputs[output[1]], sockets["Factor_Float"])
+        assert world_mod.graph_bake_sources(scene.world) == [], what
+        _, _, warnings = world_mod.world_light(scene.world)
+        sky_warning = [w for w in warnings if "'Sky'" in w]
+        assert len(sky_warning) == 1 and "is not baked" in sky_warning[0] and what in sky_warning[0] \
+            and "Bake Lightcuts Procedurals" not in sky_warning[0], warnings
+        tree.links.remove(link)
+        tree.nodes.remove(node)
