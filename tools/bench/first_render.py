@@ -2,7 +2,7 @@
 
     python -m tools.bench.first_render [--scenes cube conference-blend conference partitions room area cornell]
                                        [--modes plain adaptive full edit] [--threads N] [--repeat N]
-                                       [--seeds 0 1 ...]
+                                       [--seeds 0 1 ...] [--node-cost 1.5 ...]
 
 For every scene, one run per row, in this order, each on a fresh Renderer
 (its BVH and light trees are built before the clock starts, the same in
@@ -39,7 +39,10 @@ of few points per grid cell). The machine's load average is printed first;
 compare ratios within one run. ``--seeds``: every row of a scene again
 with each render seed (``RenderSettings.seed``: the adaptive grid's pilot
 draws its cells with it; the plain row too, for its ratios), printed as
-``scene/seed``.
+``scene/seed``. ``--node-cost C ...``: the adaptive cold and warm rows
+again with ``visgrid_frame.NODE_COST_IN_RAYS`` set to C (labelled
+``cold C=..``), after the modes of each scene and seed: another constant's
+decisions in the same run.
 """
 
 from __future__ import annotations
@@ -138,14 +141,29 @@ ROWS = {
 }
 
 
-def _timed(scene, settings, threads):
+def node_cost_mode(value: float) -> str:
+    """The mode (added to ROWS) of the adaptive rows with
+    visgrid_frame.NODE_COST_IN_RAYS set to value (``--node-cost``: the
+    decision with another constant in the same run, rows interleaved)."""
+    mode = f"adaptive@{value:g}"
+    ROWS[mode] = [(f"cold C={value:g}", dict(visibility_grid_adaptive=True, node_cost=value), True),
+                  (f"warm C={value:g}", dict(visibility_grid_adaptive=True, node_cost=value), False)]
+    return mode
+
+
+def _timed(scene, settings, threads, node_cost=None):
+    from lightcuts_core import visgrid_frame
     renderer = Renderer(scene, threads=threads)
+    kept = visgrid_frame.NODE_COST_IN_RAYS
+    if node_cost is not None:
+        visgrid_frame.NODE_COST_IN_RAYS = node_cost
     try:
         t0, c0 = time.perf_counter(), time.process_time()
         res = renderer.render(settings)
         wall = time.perf_counter() - t0
         cpu = time.process_time() - c0 + res.stats.worker_cpu_seconds
     finally:
+        visgrid_frame.NODE_COST_IN_RAYS = kept
         renderer.close()
     return res, wall, cpu
 
@@ -179,8 +197,10 @@ def _rows(name, scene, modes, threads, repeat, out, seed_kw):
                 if label == "edit: after":
                     scene_edit = edited(scene)
                 row_scene = scene_edit if label.startswith("edit: after") else scene
+                kw = dict(kw)
+                node_cost = kw.pop("node_cost", None)
                 res, wall, cpu = _timed(row_scene, RenderSettings(visibility_cache_dir=cache_dir, **kw, **seed_kw),
-                                        threads)
+                                        threads, node_cost)
                 vf = res.stats.visibility_frame
                 frame = dataclasses.asdict(vf) if vf is not None else {}
                 runs.setdefault(label, []).append(dict(
@@ -235,7 +255,10 @@ def main(argv=None) -> int:
     parser.add_argument("--repeat", type=int, default=1, help="runs per row (medians), the modes alternating")
     parser.add_argument("--seeds", type=int, nargs="+", default=None,
                         help="render seeds: every row of a scene again with each (the pilot's draw of cells)")
+    parser.add_argument("--node-cost", type=float, nargs="+", default=[],
+                        help="adaptive rows again with visgrid_frame.NODE_COST_IN_RAYS set to each value")
     args = parser.parse_args(argv)
+    args.modes = list(args.modes) + [node_cost_mode(v) for v in args.node_cost]
     run(args.scenes, args.modes, args.threads, args.repeat, seeds=args.seeds)
     return 0
 

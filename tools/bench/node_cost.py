@@ -3,14 +3,23 @@ the figure behind visgrid_frame.NODE_COST_IN_RAYS, per scene.
 
     python -m tools.bench.node_cost [--scenes partitions room conference interior] [--cells 40] [--repeat 2]
 
-For each scene (first_render's SCENES): a plain render (grid off, one
-thread, no worker process: its CPU is this process's) gives CPU seconds
-per cut node, CPU / (shading points x mean cut per point); a build of
---cells random cells holding the frame's shading points
-(VisibilityGrid.build(cells=...), the adaptive grid's build) gives CPU
-seconds per build ray, CPU / rays. The two alternate --repeat times (the
-best of each kept: the load of a shared machine only adds); printed: both
-and their ratio, the node's cost in build rays.
+For each scene (first_render's SCENES), every render in one thread, no
+worker process (its CPU is this process's):
+
+- average: a plain render (grid off) gives CPU seconds per cut node,
+  CPU / (shading points x mean cut per point);
+- marginal (the way the constant is used: the grid's saving is the cut
+  nodes it removes times the constant): the same frame rendered plain and
+  with the whole grid (built once, untimed, then loaded from its cache),
+  CPU seconds saved per cut node removed,
+  (CPU_plain - CPU_grid) / (points x (cut_plain - cut_grid));
+- a build of --cells random cells holding the frame's shading points
+  (VisibilityGrid.build(cells=...), the adaptive grid's build) gives CPU
+  seconds per build ray, CPU / rays.
+
+The three alternate --repeat times (the best of each kept: the load of a
+shared machine only adds); printed: each and the node's cost in build
+rays, average and marginal.
 """
 
 from __future__ import annotations
@@ -18,6 +27,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import tempfile
 import time
 
 import numpy as np
@@ -39,7 +49,9 @@ def main(argv=None) -> int:
     for name in args.scenes:
         scene = SCENES[name]()
         renderer = Renderer(scene, threads=1)
-        settings = RenderSettings(threads=1, processes=False, visibility_grid=False)
+        plain_settings = RenderSettings(threads=1, processes=False, visibility_grid=False)
+        grid_settings = RenderSettings(threads=1, processes=False, visibility_grid_adaptive=False,
+                                       visibility_cache_dir=tempfile.mkdtemp(prefix="lightcuts-node-cost-"))
         captured = {}
         real = renderer.frame_visibility
 
@@ -55,22 +67,31 @@ def main(argv=None) -> int:
         lo, cs, res = grid_geometry(scene)
         needed, _ = cell_counts(captured["position"], lo, cs, res)
         pick = np.sort(np.random.default_rng(0).choice(needed, min(args.cells, needed.size), replace=False))
-        node_s, ray_s, cut, rays = [], [], 0.0, 0
+        renderer.render(grid_settings)          # (untimed: the whole grid built into its cache)
+        node_s, plain_s, grid_s, ray_s, rays = [], [], [], [], 0
         for _ in range(args.repeat):
             c0 = time.process_time()
-            out = renderer.render(settings)
+            plain = renderer.render(plain_settings)
             cpu = time.process_time() - c0
-            cut = float(out.stats.cut_mean)
-            node_s.append(cpu / (out.stats.shading_points * cut))
+            plain_s.append(cpu)
+            node_s.append(cpu / (plain.stats.shading_points * float(plain.stats.cut_mean)))
+            c0 = time.process_time()
+            with_grid = renderer.render(grid_settings)
+            grid_s.append(time.process_time() - c0)
             c0 = time.process_time()
             grid = VisibilityGrid.build(scene, renderer.forest, renderer.tracer, cells=pick)
             cpu = time.process_time() - c0
             rays = int(grid.stats["rays"])
             ray_s.append(cpu / max(rays, 1))
         n, r = min(node_s), min(ray_s)
-        print(f"{name:18s} | plain: {out.stats.shading_points:,} points, cut {cut:.1f}, {n * 1e6:.2f} us per node | "
-              f"build of {pick.size} cells: {rays:,} rays, {r * 1e6:.2f} us per ray | node = {n / r:.2f} rays",
-              flush=True)
+        cut_p, cut_g = float(plain.stats.cut_mean), float(with_grid.stats.cut_mean)
+        removed = plain.stats.shading_points * (cut_p - cut_g)          # cut nodes the grid removes
+        # marginal cost of a node = (CPU_plain - CPU_grid) / nodes removed
+        m = (min(plain_s) - min(grid_s)) / removed if removed > 0 else float("nan")
+        print(f"{name:18s} | plain: {plain.stats.shading_points:,} points, cut {cut_p:.1f}, {min(plain_s):.2f} s, "
+              f"{n * 1e6:.2f} us per node | whole grid: cut {cut_g:.1f}, {min(grid_s):.2f} s, "
+              f"{m * 1e6:.2f} us per removed node | build of {pick.size} cells: {rays:,} rays, {r * 1e6:.2f} us per ray "
+              f"| node = {n / r:.2f} rays (average), {m / r:.2f} rays (marginal)", flush=True)
         renderer.close()
     return 0
 
