@@ -187,12 +187,20 @@ MAX_BATCHES = 3             # builds per render (the cost is re-counted on each)
 # average, under their shares (38,000-288,000 rays per cell at 320x240 and
 # 640x480).
 PILOT_BUDGET = 0.005
-# What one cut node of the plain refinement costs, in shadow rays of the
-# grid's build: the pilots of the partition room, the 4,000-light room and
-# the conference room (160x120, per-pixel and block cuts, 2 threads) timed
-# 1.57-2.73 us per refined node and 1.21-2.78 us per build ray, ratios
-# 0.9-2.3 (noisy: the pilots are 0.06-0.1 s each); the middle of the range.
-NODE_COST_IN_RAYS = 1.5
+# What one cut node the grid removes saves, in shadow rays of the grid's
+# build (as the decision uses it: saving = nodes removed x this, against
+# cost = build rays). Measured offline, not timed at run time: a timed
+# decision makes the cells built, hence the image, depend on the machine
+# and its load (session 8). Marginal figure, node = ((CPU_plain -
+# CPU_grid) / nodes removed) / (CPU_build / build rays), one thread, best
+# of 3 alternating runs: partition room 320x240 0.87 (0.22 us per removed
+# node / 0.25 us per build ray), 160x120 0.74, OBJ conference 1.59 (11.8
+# of 171 nodes removed: the least certain); the median of the three
+# (`python -m tools.bench.node_cost --scenes partitions partitions-160x120
+# conference interior conference-blend --cells 40 --repeat 3`, load
+# average 1-15; docs/first_render.md, session 17). 1.5 before (session 8's
+# pilots: 0.06-0.1 s timings).
+NODE_COST_IN_RAYS = 0.87
 
 
 @dataclasses.dataclass

@@ -595,8 +595,11 @@ def test_a_preview_at_a_lower_resolution_leaves_the_final_render_no_worse(tmp_pa
     assert preview.stats.visibility_frame.pilot.points < c.pilot.points
     for name in ("blocked_fraction", "saving", "points", "cells"):
         assert getattr(w.pilot, name) == getattr(c.pilot, name), name
-    # (decided as by a cold render: the same cells, cuts, rays and image)
-    assert w.cells_built == w.cells_in_grid == c.cells_in_grid, (w, c)
+    # (decided as by a cold render: the same cells -- built by this render,
+    # none of the preview's, those past their budget left out as cold --,
+    # cuts, rays and image)
+    assert w.cells_built == c.cells_built and w.cells_in_grid == c.cells_in_grid, (w, c)
+    assert w.cells_in_grid == w.cells_built - w.cells_abandoned, (w, c)
     np.testing.assert_array_equal(warm.cut_size, cold.cut_size)
     assert warm.stats.shadow_rays == cold.stats.shadow_rays
     np.testing.assert_array_equal(warm.radiance, cold.radiance)

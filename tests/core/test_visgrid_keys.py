@@ -72,6 +72,10 @@ def test_an_edited_light_rebuilds_the_cells_that_mark_it(tmp_path, monkeypatch):
     others, and keeps the error of an empty cache's render against the
     exact reference."""
     rec = _Recorder(monkeypatch)
+    # (a grid of many cells to edit, as the decision built at 160x120 with
+    # the old NODE_COST_IN_RAYS: at the measured 0.87 its pilot keeps 3
+    # cells, all marking the moved light; this test is about the keys)
+    monkeypatch.setattr(visgrid_frame, "NODE_COST_IN_RAYS", 1.5)
     scene = testscenes.partition_room(2000, 160, 120)
     cache = tmp_path / "cache"
     rec.render(scene, cache)
