@@ -1037,15 +1037,8 @@ def _noise_blackbody(nt, k):
 def _noise_node(nt, dims, kind, vector=None, **inputs):
     """A Noise Texture of noise_dimensions dims and noise_type kind, its
     Vector from the socket vector (None: unlinked), inputs by name."""
-    node = nt.nodes.new("ShaderNodeTexNoise")
-    node.noise_dimensions = dims
-    node.noise_type = kind
-    sockets = {s.name: s for s in node.inputs}       # (Blender 5.0 finds no disabled socket by name)
-    if vector is not None:
-        nt.links.new(vector, sockets["Vector"])
-    for key, value in inputs.items():
-        sockets[key].default_value = value
-    return node
+    return _texture_node(nt, "ShaderNodeTexNoise", vector, {"noise_dimensions": dims, "noise_type": kind},
+                         **inputs)
 
 
 def _noise_texture(nt, k):
@@ -1068,17 +1061,9 @@ def _noise_texture(nt, k):
 def _voronoi_node(nt, dims, feature, vector=None, metric="EUCLIDEAN", normalize=False, **inputs):
     """A Voronoi Texture of voronoi_dimensions dims, feature and metric, its
     Vector from the socket vector (None: unlinked), inputs by name."""
-    node = nt.nodes.new("ShaderNodeTexVoronoi")
-    node.voronoi_dimensions = dims
-    node.feature = feature
-    node.distance = metric
-    node.normalize = normalize
-    sockets = {s.name: s for s in node.inputs}       # (Blender 5.0 finds no disabled socket by name)
-    if vector is not None:
-        nt.links.new(vector, sockets["Vector"])
-    for key, value in inputs.items():
-        sockets[key].default_value = value
-    return node
+    return _texture_node(nt, "ShaderNodeTexVoronoi", vector, {"voronoi_dimensions": dims, "feature": feature,
+                                                               "distance": metric, "normalize": normalize},
+                         **inputs)
 
 
 def _voronoi_texture(nt, k):

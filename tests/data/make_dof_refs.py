@@ -11,31 +11,22 @@ estimate in the header (make_cycles_refs.converge).
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
-import tempfile
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, HERE)
-sys.path[:0] = [os.path.join(HERE, "..", ".."), os.path.join(HERE, "..", "addon")]  # (run as a script)
+sys.path[:0] = [os.path.join(HERE, "..", ".."), os.path.join(HERE, "..", "addon"), HERE]  # (run as a script)
 
 import dof_scenes  # noqa: E402
+import kind_refs  # noqa: E402
 import matched_scenes  # noqa: E402
-from make_cycles_refs import converge_scene  # noqa: E402
 
-SAMPLES = 4096
+REFS = kind_refs.KindRefs(tuple(dof_scenes.KINDS), dof_scenes.build_dof_scene, matched_scenes.cycles_settings,
+                          "cycles_dof_{kind}.exr", samples=4096, label="dof_{kind}", out_option=False)
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("kinds", nargs="*", default=list(dof_scenes.KINDS))
-    ap.add_argument("--samples", type=int, default=SAMPLES)
-    args = ap.parse_args(argv)
-    with tempfile.TemporaryDirectory() as tmp:
-        for kind in args.kinds:
-            converge_scene(lambda kind=kind: dof_scenes.build_dof_scene(kind), matched_scenes.cycles_settings,
-                           f"dof_{kind}", args.samples, os.path.join(HERE, f"cycles_dof_{kind}.exr"), tmp)
+    kind_refs.main(REFS, __doc__, argv)
 
 
 if __name__ == "__main__":

@@ -15,34 +15,25 @@ estimate in the header ("lightcuts:noise_rel").
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
-import tempfile
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, HERE)
-sys.path[:0] = [os.path.join(HERE, "..", ".."), os.path.join(HERE, "..", "addon")]  # (run as a script)
+sys.path[:0] = [os.path.join(HERE, "..", ".."), os.path.join(HERE, "..", "addon"), HERE]  # (run as a script)
 
 import env_scenes  # noqa: E402
+import kind_refs  # noqa: E402
 import matched_scenes  # noqa: E402
-from make_cycles_refs import converge_scene  # noqa: E402
 
 DEFAULT_SAMPLES = {"bright": 8192, "constant": 8192, "sky_preetham": 2048, "sky_multiple": 2048, "light_path": 2048,
                    "gradient": 2048}
 
+REFS = kind_refs.KindRefs(tuple(DEFAULT_SAMPLES), env_scenes.build_env_scene, matched_scenes.cycles_settings,
+                          "env_{kind}.exr", samples=DEFAULT_SAMPLES, label="env_{kind}", default_kinds=("bright",))
+
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("kinds", nargs="*", default=["bright"])
-    ap.add_argument("--samples", type=int, default=None, help="total samples (split over two seeds)")
-    ap.add_argument("--out", default=HERE)
-    args = ap.parse_args(argv)
-    with tempfile.TemporaryDirectory() as tmp:
-        for kind in args.kinds:
-            converge_scene(lambda kind=kind: env_scenes.build_env_scene(kind), matched_scenes.cycles_settings,
-                           f"env_{kind}", args.samples or DEFAULT_SAMPLES[kind],
-                           os.path.join(args.out, f"env_{kind}.exr"), tmp)
+    kind_refs.main(REFS, __doc__, argv)
 
 
 if __name__ == "__main__":

@@ -10,30 +10,23 @@ tests/data/cycles_lightnodes_<name>.exr.
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
-import tempfile
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, HERE)
-sys.path[:0] = [os.path.join(HERE, "..", ".."), os.path.join(HERE, "..", "addon")]  # (run as a script)
+sys.path[:0] = [os.path.join(HERE, "..", ".."), os.path.join(HERE, "..", "addon"), HERE]  # (run as a script)
 
+import kind_refs  # noqa: E402
 import light_node_scenes  # noqa: E402
 import matched_scenes  # noqa: E402
-from make_cycles_refs import converge_scene  # noqa: E402
+
+REFS = kind_refs.KindRefs(tuple(light_node_scenes.NAMES), light_node_scenes.build, matched_scenes.cycles_settings,
+                          "cycles_lightnodes_{kind}.exr", samples=4096, label="lightnodes_{kind}",
+                          out_option=False, positional="names")
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("names", nargs="*", default=list(light_node_scenes.NAMES))
-    ap.add_argument("--samples", type=int, default=4096)
-    args = ap.parse_args(argv)
-    with tempfile.TemporaryDirectory() as tmp:
-        for name in args.names:
-            converge_scene(lambda name=name: light_node_scenes.build(name), matched_scenes.cycles_settings,
-                           f"lightnodes_{name}", args.samples,
-                           os.path.join(HERE, f"cycles_lightnodes_{name}.exr"), tmp)
+    kind_refs.main(REFS, __doc__, argv)
 
 
 if __name__ == "__main__":

@@ -10,29 +10,23 @@ seeds of N/2 samples averaged: tests/data/cycles_vis_<name>.exr.
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
-import tempfile
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path[:0] = [os.path.join(HERE, "..", ".."), os.path.join(HERE, "..", "addon"), HERE]  # (run as a script)
 
-import make_cycles_refs  # noqa: E402
+import kind_refs  # noqa: E402
 import ray_visibility_scenes  # noqa: E402
 import specular_scenes  # noqa: E402
 
+REFS = kind_refs.KindRefs(tuple(ray_visibility_scenes.NAMES), ray_visibility_scenes.build,
+                          specular_scenes.cycles_settings_specular, "cycles_vis_{kind}.exr", samples=1024,
+                          label="vis_{kind}", out_option=False, positional="names")
+
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("names", nargs="*", default=list(ray_visibility_scenes.NAMES))
-    ap.add_argument("--samples", type=int, default=1024)
-    args = ap.parse_args(argv)
-    with tempfile.TemporaryDirectory() as tmp:
-        for name in args.names:
-            make_cycles_refs.converge_scene(lambda name=name: ray_visibility_scenes.build(name),
-                                            specular_scenes.cycles_settings_specular, f"vis_{name}",
-                                            args.samples, os.path.join(HERE, f"cycles_vis_{name}.exr"), tmp)
+    kind_refs.main(REFS, __doc__, argv)
 
 
 if __name__ == "__main__":

@@ -12,35 +12,22 @@ tests/data/cycles_spec_<kind>.exr with the noise estimate in its header.
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
-import tempfile
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path[:0] = [os.path.join(HERE, "..", ".."), os.path.join(HERE, "..", "addon"), HERE]  # (run as a script)
 
-import make_cycles_refs  # noqa: E402
+import kind_refs  # noqa: E402
 import specular_scenes  # noqa: E402
 
-DEFAULT_SAMPLES = 4096
+REFS = kind_refs.KindRefs(tuple(specular_scenes.KINDS) + tuple(specular_scenes.PENDING_KINDS),
+                          specular_scenes.build_scene, specular_scenes.cycles_settings_specular,
+                          "cycles_spec_{kind}.exr", samples=4096)
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    kinds = list(specular_scenes.KINDS) + list(specular_scenes.PENDING_KINDS)
-    ap.add_argument("kinds", nargs="*", default=kinds, help=f"any of {', '.join(kinds)} (default: all)")
-    ap.add_argument("--samples", type=int, default=DEFAULT_SAMPLES, help="total samples (split over two seeds)")
-    ap.add_argument("--out", default=HERE)
-    args = ap.parse_args(argv)
-    unknown = sorted(set(args.kinds) - set(kinds))
-    if unknown:
-        ap.error(f"unknown kinds {unknown}: expected any of {kinds}")
-    with tempfile.TemporaryDirectory() as tmp:
-        for kind in args.kinds:
-            make_cycles_refs.converge_scene(lambda kind=kind: specular_scenes.build_scene(kind),
-                                            specular_scenes.cycles_settings_specular, kind, args.samples,
-                                            os.path.join(args.out, f"cycles_spec_{kind}.exr"), tmp)
+    kind_refs.main(REFS, __doc__, argv)
 
 
 if __name__ == "__main__":

@@ -10,34 +10,22 @@ tests/data/cycles_tex_<kind>.exr with the noise estimate in its header.
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
-import tempfile
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path[:0] = [os.path.join(HERE, "..", ".."), os.path.join(HERE, "..", "addon")]  # (run as a script)
-sys.path.insert(0, HERE)
+sys.path[:0] = [os.path.join(HERE, "..", ".."), os.path.join(HERE, "..", "addon"), HERE]  # (run as a script)
 
+import kind_refs  # noqa: E402
 import texture_scenes  # noqa: E402
-from make_cycles_refs import converge_scene  # noqa: E402
+
+REFS = kind_refs.KindRefs(tuple(texture_scenes.KINDS), texture_scenes.build_scene, texture_scenes.cycles_settings,
+                          "cycles_tex_{kind}.exr", samples=texture_scenes.SAMPLES,
+                          default_samples=texture_scenes.DEFAULT_SAMPLES)
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    kinds = list(texture_scenes.KINDS)
-    ap.add_argument("kinds", nargs="*", default=kinds, help=f"any of {', '.join(kinds)} (default: all)")
-    ap.add_argument("--samples", type=int, default=None, help="total samples (split over two seeds)")
-    ap.add_argument("--out", default=HERE)
-    args = ap.parse_args(argv)
-    unknown = sorted(set(args.kinds) - set(kinds))
-    if unknown:
-        ap.error(f"unknown kinds {unknown}: expected any of {kinds}")
-    with tempfile.TemporaryDirectory() as tmp:
-        for kind in args.kinds:
-            samples = args.samples or texture_scenes.SAMPLES.get(kind, texture_scenes.DEFAULT_SAMPLES)
-            converge_scene(lambda kind=kind: texture_scenes.build_scene(kind), texture_scenes.cycles_settings,
-                           kind, samples, os.path.join(args.out, f"cycles_tex_{kind}.exr"), tmp)
+    kind_refs.main(REFS, __doc__, argv)
 
 
 if __name__ == "__main__":
