@@ -253,14 +253,8 @@ class LightForest:
         cone_axis, cone_cos = self.cone_axis.copy(), self.cone_cos.copy()
         angle = np.zeros(self.rep.shape[0])
         axis = normal
-        # Levels from the roots down, then unions from the deepest level up.
-        level = np.asarray(self.roots, np.int64)
-        levels = []
-        while level.size:
-            internal = level[self.shared[level] >= 0]
-            levels.append(internal)
-            level = np.concatenate([self.shared[internal], self.other[internal]]).astype(np.int64)
-        for internal in reversed(levels):
+        # Unions from the deepest level up.
+        for internal in reversed(self.internal_levels()):
             s, o = self.shared[internal], self.other[internal]
             bbox_min[internal] = np.minimum(bbox_min[s], bbox_min[o])
             bbox_max[internal] = np.maximum(bbox_max[s], bbox_max[o])
@@ -293,6 +287,19 @@ class LightForest:
         out._refine_tables, out._intensity64 = self._refine_tables, self._intensity64
         out.build_seconds = time.perf_counter() - t0
         return out
+
+    def internal_levels(self) -> list:
+        """The internal nodes by depth from the roots down: a list of (n_d,)
+        int64 arrays, the roots' internal nodes first, then their internal
+        children (shared, other), ... (a loop over tree levels, not nodes;
+        bottom-up passes walk it reversed)."""
+        level = np.asarray(self.roots, np.int64)
+        levels = []
+        while level.size:
+            internal = level[self.shared[level] >= 0]
+            levels.append(internal)
+            level = np.concatenate([self.shared[internal], self.other[internal]]).astype(np.int64)
+        return levels
 
     @property
     def has_indirect(self) -> bool:
@@ -328,13 +335,7 @@ class LightForest:
         if self._intensity64 is None:
             total = self.intensity.astype(np.float64)
             # Bottom-up by depth (a loop over tree levels, not nodes).
-            level = np.asarray(self.roots, np.int64)
-            levels = []
-            while level.size:
-                internal = level[self.shared[level] >= 0]
-                levels.append(internal)
-                level = np.concatenate([self.shared[internal], self.other[internal]]).astype(np.int64)
-            for internal in reversed(levels):
+            for internal in reversed(self.internal_levels()):
                 total[internal] = total[self.shared[internal]] + total[self.other[internal]]
             self._intensity64 = np.ascontiguousarray(total.T)
         return self._intensity64
