@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import weakref
 import zipfile
 
 import numpy as np
@@ -194,6 +195,25 @@ _OPTIONAL_DIRECTIONAL = {"directional_solid_angle": 0.0}
 
 def _empty(*shape):
     return np.zeros(shape, np.float32)
+
+
+# Scene.bounds' (weak reference to tri_vertices, min, max) by id(tri_vertices):
+# no reference that keeps the array alive (render(give_up_scene=True) frees
+# the caller's copy), nothing in the pickled Scene; dropped with the array.
+_BOUNDS: dict = {}
+
+
+def _vertex_bounds(tri_vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(min (3,), max (3,)) float64 of (T, 3, 3) corners; zeros when T = 0.
+    Per coordinate, a 1-D reduction of every third float: the same values as
+    the axis-0 reduction of the (3T, 3) array, which numpy does 3 floats at
+    a time (the night city's 2.46M triangles: 0.57 -> 0.03 CPU s)."""
+    if tri_vertices.shape[0] == 0:
+        return np.zeros(3), np.zeros(3)
+    flat = np.ascontiguousarray(tri_vertices).reshape(-1)                      # (9T,) x y z x y z ...
+    lo = np.array([flat[k::3].min() for k in range(3)], np.float64)           # (a loop per axis)
+    hi = np.array([flat[k::3].max() for k in range(3)], np.float64)
+    return lo, hi
 
 
 @dataclasses.dataclass
@@ -399,11 +419,19 @@ class Scene:
         return int(self.tri_vertices.shape[0])
 
     def bounds(self):
-        """(min (3,), max (3,)) of the triangles, float64."""
-        if self.n_triangles == 0:
-            return np.zeros(3), np.zeros(3)
-        v = self.tri_vertices.reshape(-1, 3)
-        return v.min(0).astype(np.float64), v.max(0).astype(np.float64)
+        """(min (3,), max (3,)) of the triangles, float64 (copies: the caller
+        may change them). Kept for this tri_vertices array (a Scene's
+        triangles are replaced, never written in place): the light forest,
+        the shadow offset and the degenerate-triangle check ask for them in
+        one render."""
+        tri_vertices = self.tri_vertices
+        cached = _BOUNDS.get(id(tri_vertices))
+        if cached is None or cached[0]() is not tri_vertices:
+            key = id(tri_vertices)
+            cached = (weakref.ref(tri_vertices, lambda _ref, key=key: _BOUNDS.pop(key, None)),
+                      *_vertex_bounds(tri_vertices))
+            _BOUNDS[key] = cached
+        return cached[1].copy(), cached[2].copy()
 
     def diagonal(self) -> float:
         lo, hi = self.bounds()

@@ -283,3 +283,36 @@ def test_surface_arrays_checked(field, value, words):
     with pytest.raises(SceneError, match=field) as info:
         scene.validate()
     assert words in str(info.value)
+
+
+def test_bounds_follow_the_triangle_array():
+    """Scene.bounds: the min and max of every corner (the axis-0 reduction,
+    exactly), computed once per tri_vertices array, again for a replaced
+    one, and not keeping the array alive."""
+    import gc
+    import weakref
+    from lightcuts_core import scene as scene_module
+    scene = testscenes.room_with_point_lights(10, 8, 6)
+    v = scene.tri_vertices.reshape(-1, 3)
+    lo, hi = scene.bounds()
+    np.testing.assert_array_equal(lo, v.min(0).astype(np.float64))
+    np.testing.assert_array_equal(hi, v.max(0).astype(np.float64))
+    lo[:] = 99.0                                  # (a copy: the kept bounds are untouched)
+    np.testing.assert_array_equal(scene.bounds()[0], v.min(0))
+    computed = []
+    inner = scene_module._vertex_bounds
+    scene_module._vertex_bounds = lambda tv: computed.append(1) or inner(tv)
+    try:
+        scene.bounds()
+        assert computed == []                     # (kept)
+        moved = dataclasses.replace(scene, tri_vertices=scene.tri_vertices * np.float32(2))
+        np.testing.assert_array_equal(moved.bounds()[1], moved.tri_vertices.reshape(-1, 3).max(0))
+        assert computed == [1]                    # (a new array: computed again)
+        ref = weakref.ref(moved.tri_vertices)
+        moved.tri_vertices = moved.tri_vertices.copy()
+        gc.collect()
+        assert ref() is None                      # (the cache holds no reference)
+    finally:
+        scene_module._vertex_bounds = inner
+    empty = dataclasses.replace(scene, tri_vertices=np.zeros((0, 3, 3), np.float32))
+    assert [b.tolist() for b in empty.bounds()] == [[0.0] * 3, [0.0] * 3]
