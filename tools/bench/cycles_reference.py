@@ -6,12 +6,15 @@ persistent data, and the Gaussian 0.01 px pixel filter, so each Cycles
 sample lands at the pixel centre like the Lightcuts engine's one sample per
 pixel. Shared by the benchmarks (gi.py, cycles.py) and the test
 references (tests/addon/matched_scenes.py, tests/data/make_cycles_refs.py).
-Also a benchmark's cached two-seed reference (two_seed_reference) and the
-mask of the pixels that see an object (object_mask).
+Also a benchmark's cached two-seed reference (two_seed_reference), the
+content hash that keys a cached reference by its file (file_content_hash),
+and the mask of the pixels that see an object (object_mask).
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import os
 
 import numpy as np
@@ -142,6 +145,26 @@ def write_rgb(path, rgb, attributes=None) -> None:
         raise RuntimeError(f"{path}: {oiio.geterror()}")
     out.write_image(np.ascontiguousarray(rgb, np.float32))
     out.close()
+    os.replace(tmp, str(path))
+
+
+def file_content_hash(path, chunk: int = 1 << 20) -> str:
+    """The sha256 hex digest of the file's bytes: a cached reference's key
+    names what was rendered, not where it lies or when it was written (a
+    checkout rewrites the time; an edit within a second, or one that keeps
+    the size, keeps them both)."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(chunk), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def write_json(path, data) -> None:
+    """Write ``data`` as JSON through a temporary file renamed into place."""
+    tmp = f"{path}.tmp"
+    with open(tmp, "w") as fh:
+        json.dump(data, fh)
     os.replace(tmp, str(path))
 
 

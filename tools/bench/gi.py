@@ -23,8 +23,10 @@ On blend_scenes/conference.blend (24 area lights, Lightcuts light budget
    unless --caustics off, the setting the engine renders as:
    addon/export/light_paths.py): two seeds of --ref-samples/2 each, averaged; cached in
    --cache (default: a directory in the system's temp dir, not in the
-   repository) and reused while the .blend, the scale,
-   the samples, the bounces, the caustics and the transparent bounces stay the same;
+   repository) and reused while the .blend's content (its sha256, not its
+   path or time), the scale,
+   the samples, the bounces, the caustics, the transparent bounces and the
+   supersampling stay the same;
 3. Cycles with the same settings over a sweep of sample counts (another
    seed), each timed, and the relative RMSE of every image against the
    converged render: sqrt(mean (Y - Y_ref)^2) / mean(Y_ref) on luminance
@@ -88,7 +90,8 @@ import numpy as np
 
 from lightcuts_core.shading import LUMINANCE64
 
-from tools.bench.cycles_reference import centre_subpixels, cycles_settings, read_rgb, write_rgb
+from tools.bench.cycles_reference import (centre_subpixels, cycles_settings, file_content_hash, read_rgb, write_json,
+                                          write_rgb)
 from tools.bench.objscene import CREDIT
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -237,6 +240,19 @@ def timed_engine_render(scene):
     return read_rgb(scene.render.filepath), stats, record
 
 
+def reference_key(args, transparent, samples, supersample=1) -> tuple[str, str]:
+    """(key, cache file) of the converged Cycles render: the .blend's
+    content (sha256; not its path or time: an edited file is a new
+    reference, a moved one the same) and every setting the render reads."""
+    key = json.dumps(["sha256 " + file_content_hash(args.blend), args.scale,
+                      int(samples), args.bounces, bpy.app.version_string, bool(args.diffuse)]
+                     + (["caustics off"] if args.caustics == "off" else [])
+                     + ([f"transparent {transparent}"] if transparent else [])
+                     + ([f"supersample {supersample}"] if supersample > 1 else []))
+    digest = hashlib.sha1(key.encode()).hexdigest()[:12]
+    return key, os.path.join(args.cache, f"cycles_ref_{digest}.exr")
+
+
 def converged_reference(args, tmp, supersample=1, samples=None):
     """(image, noise estimate, seconds, cached) of the two-seed converged
     Cycles render; at supersample k > 1 (odd) each pixel's centre sub-pixel
@@ -244,16 +260,9 @@ def converged_reference(args, tmp, supersample=1, samples=None):
     sample the Lightcuts engine takes within 0.015 / k px. samples: the
     two seeds' total (default args.ref_samples)."""
     samples = int(args.ref_samples if samples is None else samples)
-    st = os.stat(args.blend)
     transparent = transparent_bounces(args, open_scene(args.blend, args.scale, args.diffuse))
-    key = json.dumps([os.path.abspath(args.blend), st.st_size, int(st.st_mtime), args.scale,
-                      samples, args.bounces, bpy.app.version_string, bool(args.diffuse)]
-                     + (["caustics off"] if args.caustics == "off" else [])   # (old keys kept for "on")
-                     + ([f"transparent {transparent}"] if transparent else [])   # (and for 0)
-                     + ([f"supersample {supersample}"] if supersample > 1 else []))
-    digest = hashlib.sha1(key.encode()).hexdigest()[:12]
+    key, path = reference_key(args, transparent, samples, supersample)
     os.makedirs(args.cache, exist_ok=True)
-    path = os.path.join(args.cache, f"cycles_ref_{digest}.exr")
     meta_path = path[:-4] + ".json"
     if os.path.exists(path) and os.path.exists(meta_path):
         with open(meta_path) as fh:
@@ -266,8 +275,7 @@ def converged_reference(args, tmp, supersample=1, samples=None):
     # the half-difference of two independent renders has the noise of their mean
     noise = rel_rmse(0.5 * (a - b) + ref, ref)
     write_rgb(path, ref, {"lightcuts:samples": samples, "lightcuts:noise_rel_rmse": noise})
-    with open(meta_path, "w") as fh:
-        json.dump({"key": key, "noise": noise, "seconds": ta + tb}, fh)
+    write_json(meta_path, {"key": key, "noise": noise, "seconds": ta + tb})
     return ref, noise, ta + tb, False
 
 
