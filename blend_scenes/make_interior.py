@@ -13,8 +13,9 @@ credit but this script) and packed into the file:
   1, roughness 0.02), a TV screen (an emission image: the picture glows);
 - a rug whose colour is a Noise Texture through a Color Ramp (evaluated
   per hit since session 16, lightcuts_core/noise.py; baked through Cycles
-  by the add-on before: a file made before then still carries that packed
-  bake, now unused), a sofa and a table (Principled, the table top textured), a
+  by the add-on before, at each background render: the bake was never
+  saved into interior.blend, which packs only the five images below), a
+  sofa and a table (Principled, the table top textured), a
   painted colour attribute on a vase;
 - 2,304 lights: a ceiling of 48 x 48 small point lamps in 4 recessed
   panels, plus the TV's emission;
