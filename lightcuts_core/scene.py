@@ -203,6 +203,15 @@ def _empty(*shape):
 _BOUNDS: dict = {}
 
 
+def _as_array(name: str, value, dtype) -> np.ndarray:
+    """value as a C-contiguous array of dtype; SceneError naming the field
+    when it cannot be read so."""
+    try:
+        return np.ascontiguousarray(np.asarray(value), dtype=dtype)
+    except (TypeError, ValueError) as exc:
+        raise SceneError(f"{name}: cannot be read as {np.dtype(dtype).name}: {exc}") from None
+
+
 def _vertex_bounds(tri_vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(min (3,), max (3,)) float64 of (T, 3, 3) corners; zeros when T = 0.
     Per coordinate, a 1-D reduction of every third float: the same values as
@@ -444,10 +453,7 @@ class Scene:
         sizes: dict[str, tuple[int, str]] = {}
         for name, (dtype, pattern) in _ARRAY_FIELDS.items():
             value = getattr(self, name)
-            try:
-                arr = np.ascontiguousarray(np.asarray(value), dtype=dtype)
-            except (TypeError, ValueError) as exc:
-                raise SceneError(f"{name}: cannot be read as {np.dtype(dtype).name}: {exc}") from None
+            arr = _as_array(name, value, dtype)
             if arr.ndim != len(pattern):
                 raise SceneError(
                     f"{name}: expected {len(pattern)} dimensions {_fmt(pattern)}, got shape {arr.shape}")
@@ -472,10 +478,7 @@ class Scene:
             if value is None:
                 setattr(self, name, np.full(shape, fill, dtype))
                 continue
-            try:
-                arr = np.ascontiguousarray(np.asarray(value), dtype=dtype)
-            except (TypeError, ValueError) as exc:
-                raise SceneError(f"{name}: cannot be read as {np.dtype(dtype).name}: {exc}") from None
+            arr = _as_array(name, value, dtype)
             if arr.shape != shape:
                 raise SceneError(f"{name}: expected shape {shape} (one row per material), got {arr.shape}")
             if not np.all(np.isfinite(arr)):
@@ -507,10 +510,7 @@ class Scene:
             value = getattr(self, name)
             if value is None:
                 value = np.full(n_dir, fill, np.float32)
-            try:
-                arr = np.ascontiguousarray(np.asarray(value), dtype=np.float32)
-            except (TypeError, ValueError) as exc:
-                raise SceneError(f"{name}: cannot be read as float32: {exc}") from None
+            arr = _as_array(name, value, np.float32)
             if arr.shape != (n_dir,):
                 raise SceneError(f"{name}: expected shape ({n_dir},) (one per directional light), got {arr.shape}")
             if not np.all(np.isfinite(arr)) or np.any(arr < 0):
@@ -622,10 +622,7 @@ class Scene:
             raise SceneError("tri_object and object_pass_index: give both or neither")
         for name, rows in (("tri_object", t), ("object_pass_index", len(names))):
             value = getattr(self, name)
-            try:
-                arr = np.ascontiguousarray(np.asarray(value), dtype=np.int32)
-            except (TypeError, ValueError) as exc:
-                raise SceneError(f"{name}: cannot be read as int32: {exc}") from None
+            arr = _as_array(name, value, np.int32)
             if arr.shape != (rows,):
                 raise SceneError(f"{name}: expected shape ({rows},), got {arr.shape}")
             setattr(self, name, arr)
@@ -670,10 +667,7 @@ class Scene:
         shapes = {"world_env_lookup": (3, 3), "world_env_scale": (3,), "world_env_closest": ()}
         for name in _OPTIONAL_WORLD_ENV:
             dtype = np.int32 if name == "world_env_closest" else np.float32
-            try:
-                arr = np.ascontiguousarray(np.asarray(getattr(self, name)), dtype=dtype)
-            except (TypeError, ValueError) as exc:
-                raise SceneError(f"{name}: cannot be read as {np.dtype(dtype).name}: {exc}") from None
+            arr = _as_array(name, getattr(self, name), dtype)
             if name == "world_env_closest" and arr.size == 1:
                 arr = arr.reshape(())
             if name in shapes:
@@ -694,10 +688,7 @@ class Scene:
         if not all(present):
             raise SceneError("camera_view_matrix/camera_window_matrix: give both matrices or neither")
         for name in _OPTIONAL_CAMERA_MATRICES:
-            try:
-                arr = np.ascontiguousarray(np.asarray(getattr(self, name)), dtype=np.float64)
-            except (TypeError, ValueError) as exc:
-                raise SceneError(f"{name}: cannot be read as float64: {exc}") from None
+            arr = _as_array(name, getattr(self, name), np.float64)
             if arr.shape != (4, 4):
                 raise SceneError(f"{name}: expected shape (4, 4), got {arr.shape}")
             if not np.all(np.isfinite(arr)):
@@ -720,10 +711,7 @@ class Scene:
             value = getattr(self, name)
             if value is None:
                 value = np.zeros((0,) + tuple(pattern[1:]), dtype)
-            try:
-                arr = np.ascontiguousarray(np.asarray(value), dtype=dtype)
-            except (TypeError, ValueError) as exc:
-                raise SceneError(f"{name}: cannot be read as {np.dtype(dtype).name}: {exc}") from None
+            arr = _as_array(name, value, dtype)
             if arr.ndim != len(pattern) or tuple(arr.shape[1:]) != tuple(pattern[1:]):
                 raise SceneError(f"{name}: expected shape {_fmt(pattern)}, got {arr.shape}")
             if rows is None:
