@@ -213,17 +213,11 @@ def drop_worker_state() -> None:
 
 def _tile_task(setup_key: str, setup, task):
     """One tile on a worker: (CutResult, thread CPU s, Embree CPU s, rays)."""
-    from .workers import shade_tile
+    from .workers import shade_tile_counted
     cpu0 = time.thread_time()
     tracer = _tracer_for(setup_key, setup)
-    full_visibility = setup.full_visibility
     embree0, rays0 = tracer.cpu_seconds, tracer.rays_traced
-    if full_visibility is not None:
-        shafts0 = (full_visibility.shafts_tested, full_visibility.shafts_empty)
-    result = shade_tile(setup, tracer, task)
-    if full_visibility is not None:  # (this tile's shafts, not the copy's running counts)
-        result.stats.shafts_tested = full_visibility.shafts_tested - shafts0[0]
-        result.stats.shafts_empty = full_visibility.shafts_empty - shafts0[1]
+    result = shade_tile_counted(setup, tracer, task)
     return (result, time.thread_time() - cpu0, tracer.cpu_seconds - embree0, tracer.rays_traced - rays0)
 
 

@@ -162,6 +162,20 @@ def shade_tile(setup: WorkerSetup, tracer, task: TileTask):
     return setup.refiner.shade(task.points, task.xy, setup, tracer, task.sample)
 
 
+def shade_tile_counted(setup: WorkerSetup, tracer, task: TileTask):
+    """shade_tile on a worker's copy of the set-up (a worker process or a
+    cluster's worker): the CutResult's shafts_tested / shafts_empty are
+    this tile's, not the copy's running counts since the set-up came."""
+    full_visibility = setup.full_visibility
+    if full_visibility is None:
+        return shade_tile(setup, tracer, task)
+    shafts0 = (full_visibility.shafts_tested, full_visibility.shafts_empty)
+    result = shade_tile(setup, tracer, task)
+    result.stats.shafts_tested = full_visibility.shafts_tested - shafts0[0]
+    result.stats.shafts_empty = full_visibility.shafts_empty - shafts0[1]
+    return result
+
+
 def pickle_setup(setup: WorkerSetup, shared: bool | None = None):
     """(message, SharedPickle or None): the set-up message for every worker,
     pickled once, its large arrays in a shared block when `shared` (default
@@ -586,15 +600,10 @@ def _tile_reply(state, i: int, task: TileTask, earlier) -> tuple:
         if state is None:
             raise RuntimeError("a tile before any set-up")
         tracer, setup = state
-        full_visibility = setup.full_visibility
-        if full_visibility is not None:
-            shafts0 = (full_visibility.shafts_tested, full_visibility.shafts_empty)
-        result = shade_tile(setup, tracer, task)
-        if full_visibility is not None:  # (this tile's shafts, not the copy's running counts)
-            result.stats.shafts_tested = full_visibility.shafts_tested - shafts0[0]
-            result.stats.shafts_empty = full_visibility.shafts_empty - shafts0[1]
-            if full_visibility.cells is not None:   # (its new proofs, for the parent's cache)
-                result.shaft_proofs = full_visibility.cells.take_new()
+        result = shade_tile_counted(setup, tracer, task)
+        cells = getattr(setup.full_visibility, "cells", None)
+        if cells is not None:   # (its new proofs, for the parent's cache)
+            result.shaft_proofs = cells.take_new()
     except Exception:
         return ("error", i, traceback.format_exc())
     return ("done", i, result, time.process_time(), earlier[0] + tracer.cpu_seconds,
