@@ -12,7 +12,9 @@ pass the renders that differ from one thread, the pixels that differ in
 all and the largest relative difference. Indirect light by default (the
 clamp's compensation points: secondary points cut per point against their
 pixel, pixel_threshold.py). --fresh-pool starts new worker processes for
-every render (new interpreters: new hash seeds, heaps and BVHs).
+every render (new interpreters: new hash seeds, heaps and BVHs). First it
+lists the set-up's arrays that are not C-contiguous (strided_arrays: their
+workers' copies are, so a layout-following reduction could differ).
 """
 
 from __future__ import annotations
@@ -60,6 +62,29 @@ def compare(result, expected, table: dict) -> None:
             d.max_rel = max(d.max_rel, float(rel.max()) if rel.size else 0.0)
 
 
+def strided_arrays(obj, path="setup", depth=0, seen=None) -> list:
+    """(path, shape, dtype, strides) of the arrays in obj (its attributes,
+    lists, tuples and dicts, 6 levels down) that are not C-contiguous. A
+    worker's copy of such an array is C-contiguous (shared_arrays: a block
+    view; pickle: a C copy of a non-contiguous array), and a reduction whose
+    order follows the memory layout gives other bits there: np.einsum
+    ("ij,ij->i") of float64 (N, 3) rows, C- against F-ordered, differs in
+    the last bit for about 30% of the rows (numpy 1.26)."""
+    seen = set() if seen is None else seen
+    if id(obj) in seen or depth > 6:
+        return []
+    seen.add(id(obj))
+    if isinstance(obj, np.ndarray):
+        return [] if obj.flags.c_contiguous or obj.size < 2 else [(path, obj.shape, obj.dtype.str, obj.strides)]
+    if isinstance(obj, (list, tuple)):
+        items = [(f"{path}[{i}]", v) for i, v in enumerate(obj)]
+    elif isinstance(obj, dict):
+        items = [(f"{path}[{k!r}]", v) for k, v in obj.items()]
+    else:
+        items = [(f"{path}.{k}", v) for k, v in (getattr(obj, "__dict__", None) or {}).items()]
+    return [row for p, v in items for row in strided_arrays(v, p, depth + 1, seen)]
+
+
 def run(rounds: int, tile: int, lights: int, width: int, height: int, vpls: int, fresh_pool: bool,
         out=sys.stdout) -> dict:
     scene = testscenes.room_with_point_lights(lights, width, height)
@@ -73,6 +98,18 @@ def run(rounds: int, tile: int, lights: int, width: int, height: int, vpls: int,
         return RenderSettings(**base)
 
     expected = Renderer(scene, threads=1).render(settings(threads=1))
+    strided = []
+    pickle_setup = workers.pickle_setup
+
+    def spy(setup, shared=None):          # (the set-up the workers are sent)
+        strided.extend(strided_arrays(setup))
+        return pickle_setup(setup, shared)
+    workers.pickle_setup = spy
+    try:
+        Renderer(scene, threads=2).render(settings(threads=2, processes=True))
+    finally:
+        workers.pickle_setup = pickle_setup
+    print(f"set-up arrays not C-contiguous: {len(strided)}" + "".join(f"\n  {row}" for row in strided), file=out)
     tables = {"processes": {}, "threads": {}}
     t0 = time.perf_counter()
     for _ in range(rounds):
