@@ -65,6 +65,8 @@ under the world only):
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from lightcuts_core import conversions, envmap
@@ -403,6 +405,16 @@ def _graph_map(world, output, warnings):
     if baked is not None:
         # nodes the program does not evaluate (a Sky Texture of another type
         # than Preetham): the whole graph baked by Cycles (addon/bake_world.py)
+        texel = 360.0 / GRAPH_MAP_WIDTH
+        for node, _ in builder.bake_sources:
+            if node.bl_idname == "ShaderNodeTexSky" and getattr(node, "sun_disc", False):
+                # (docs/MATERIALS.md: measured -2.64% of the floor's light at
+                # elevation 30 deg, rotation 40 deg, sun size 0.545 deg)
+                warnings.append(
+                    f"World '{world.name}': Sky Texture '{node.name}' sun disc "
+                    f"({math.degrees(node.sun_size):.3g} deg) is baked at the texel centres of the "
+                    f"{GRAPH_MAP_WIDTH} x {GRAPH_MAP_WIDTH // 2} map ({texel:.3g} deg texels): the sun's light "
+                    f"depends on where the disc falls between them")
         return {"image": baked, "light": None}
     for problem in builder.problems + textures.warnings:
         if reads_path or builder.unbakeable:

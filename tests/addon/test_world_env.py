@@ -598,3 +598,22 @@ def test_world_graph_not_bakeable_is_named_without_the_bake_hint():
             and "Bake Lightcuts Procedurals" not in sky_warning[0], warnings
         tree.links.remove(link)
         tree.nodes.remove(node)
+
+
+def test_baked_sky_sun_disc_is_named(addon):
+    """A baked Sky Texture with its sun disc on (Blender's default): the
+    disc (0.545 deg) is sampled at the map's texel centres (0.35 deg), so
+    its light depends on where it falls between them: named once, with
+    the node (docs/MATERIALS.md: the measured figures)."""
+    from importlib import import_module
+    bake = import_module(addon.__name__ + ".bake")
+    scene = env_scenes.build_env_scene("sky_multiple_sun")
+    baked, bake_warnings = bake.bake_procedurals(scene)
+    assert baked == 1 and not bake_warnings, bake_warnings
+    _, light, warnings = check_units.world_mod.world_light(scene.world)
+    assert light is not None and len(warnings) == 1 and "'Sky'" in warnings[0] and "sun disc" in warnings[0], \
+        warnings
+    scene.world.node_tree.nodes["Sky"].sun_disc = False
+    bake.bake_procedurals(scene)
+    _, light, warnings = check_units.world_mod.world_light(scene.world)
+    assert light is not None and not warnings, warnings

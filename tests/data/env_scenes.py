@@ -32,12 +32,12 @@ import bpy  # noqa: E402
 
 import matched_scenes  # noqa: E402
 
-KINDS = ("constant", "bright", "sky_preetham", "sky_multiple", "light_path", "gradient")
+KINDS = ("constant", "bright", "sky_preetham", "sky_multiple", "light_path", "gradient", "sky_multiple_sun")
 # the node-graph worlds (addon/export/world.py _graph_map): a Preetham and a
 # Multiple Scattering Sky Texture (no sun disc), a Mix of two colours by
 # Light Path's Is Camera Ray (one colour seen, the other lighting), a
 # Gradient Texture of the Generated coordinates (= the direction)
-GRAPH_KINDS = ("sky_preetham", "sky_multiple", "light_path", "gradient")
+GRAPH_KINDS = ("sky_preetham", "sky_multiple", "light_path", "gradient", "sky_multiple_sun")
 SKY_SUN = (0.35, -0.5, 0.79)
 SEEN, LIGHTING = (1.0, 0.5, 0.1), (0.1, 0.2, 0.8)
 MAP_W, MAP_H = 128, 64
@@ -122,6 +122,12 @@ def _graph_world(kind, tree, bg):
         sky = tree.nodes.new("ShaderNodeTexSky")
         sky.name = "Sky"
         sky.sky_type = "PREETHAM" if kind == "sky_preetham" else "MULTIPLE_SCATTERING"
+        if kind == "sky_multiple_sun":      # Blender's defaults: the sun disc on
+            bg.inputs["Strength"].default_value = 0.2
+            sky.sun_elevation = math.radians(30.0)
+            sky.sun_rotation = math.radians(40.0)
+            tree.links.new(sky.outputs["Color"], bg.inputs["Color"])
+            return
         if kind == "sky_preetham":
             sky.sun_direction = SKY_SUN
             sky.turbidity = 3.0

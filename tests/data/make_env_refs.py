@@ -26,7 +26,7 @@ import kind_refs  # noqa: E402
 import matched_scenes  # noqa: E402
 
 DEFAULT_SAMPLES = {"bright": 8192, "constant": 8192, "sky_preetham": 2048, "sky_multiple": 2048, "light_path": 2048,
-                   "gradient": 2048}
+                   "gradient": 2048, "sky_multiple_sun": 1024}
 
 REFS = kind_refs.KindRefs(tuple(DEFAULT_SAMPLES), env_scenes.build_env_scene, matched_scenes.cycles_settings,
                           "env_{kind}.exr", samples=DEFAULT_SAMPLES, label="env_{kind}", default_kinds=("bright",))
