@@ -1203,6 +1203,12 @@ def _normal_dot(ctx, args, p):
 
 OBJECT_MATRIX = "object_matrix"    # the per-corner attribute: rows of the object's 3 x 4 object-to-world
 OBJECT_INFO = "object_info"        # the per-corner attribute: the object's colour (r, g, b, alpha), pass index, random
+# the per-corner attribute of Particle Info: the instance's particle (Cycles'
+# KernelParticle), PARTICLE_INFO_CHANNELS channels in this order
+PARTICLE_INFO = "particle_info"
+PARTICLE_INFO_LAYOUT = {"index": (0, 1), "random": (1, 1), "age": (2, 1), "lifetime": (3, 1), "location": (4, 3),
+                        "size": (7, 1), "velocity": (8, 3), "angular_velocity": (11, 3)}   # name -> (first, width)
+PARTICLE_INFO_CHANNELS = 14
 
 
 def _object_to_world(v, kind, m, t):
@@ -1545,6 +1551,30 @@ def _object_info(ctx, args, p):
     if out == "color":
         return np.ascontiguousarray(a[:, :3]),
     return np.ascontiguousarray(a[:, {"alpha": 3, "index": 4, "random": 5}[out]]),
+
+
+def dummy_particle_row() -> np.ndarray:
+    """(PARTICLE_INFO_CHANNELS,) float32: Cycles' dummy particle 0
+    (scene/particles.cpp zeroes it), what an object not instanced by a
+    particle system reads: 0 but Random = hash_uint2_to_float(0, 0)."""
+    from . import hash as _hash
+    row = np.zeros(PARTICLE_INFO_CHANNELS, np.float32)
+    zero = np.zeros(1, np.uint32)
+    row[PARTICLE_INFO_LAYOUT["random"][0]] = float(_hash.hash_uint(zero, zero)[0]) / 0xFFFFFFFF
+    return row
+
+
+@_op("particle_info", 1)
+def _particle_info(ctx, args, p):
+    """Particle Info (svm_node_particle_info): params output, one of
+    PARTICLE_INFO_LAYOUT's names, read from the attribute PARTICLE_INFO
+    (each instance's particle; the dummy particle where it is absent).
+    Output (P,) or (P,3)."""
+    a = np.asarray(ctx.attribute(PARTICLE_INFO), np.float32)
+    if a.ndim != 2 or a.shape[1] != PARTICLE_INFO_CHANNELS:
+        a = np.broadcast_to(dummy_particle_row(), (ctx.n, PARTICLE_INFO_CHANNELS))
+    first, width = PARTICLE_INFO_LAYOUT[p["output"]]
+    return np.ascontiguousarray(a[:, first] if width == 1 else a[:, first:first + width]),
 
 
 # -- textures ------------------------------------------------------------------

@@ -19,8 +19,12 @@ import dataclasses
 import math
 
 import numpy as np
-from lightcuts_core.shader_nodes import OBJECT_INFO, OBJECT_MATRIX
+from lightcuts_core.shader_nodes import OBJECT_INFO, OBJECT_MATRIX, PARTICLE_INFO, PARTICLE_INFO_CHANNELS
 from lightcuts_core.scene import MAX_COORDINATE
+
+from .particle_info import DUMMY as _DUMMY_PARTICLE_ROW, ParticleInfoReader
+
+_DUMMY_PARTICLE = _DUMMY_PARTICLE_ROW.tolist()
 
 GEOMETRY_TYPES = {'MESH', 'CURVE', 'SURFACE', 'FONT', 'META'}
 # Objects with nothing to draw: no warning.
@@ -120,6 +124,8 @@ def attribute_channels(name: str) -> int:
         return 12
     if name == OBJECT_INFO:
         return 6
+    if name == PARTICLE_INFO:
+        return PARTICLE_INFO_CHANNELS
     return 3
 
 
@@ -205,8 +211,8 @@ def _read_attributes(mesh, names, corner_vert, loop_start, loop_total, positions
                 value = _corner_values(attr, corner_vert, loop_start, loop_total, n_loop)
         elif name == "object":
             value = positions[corner_vert]
-        elif name in (OBJECT_MATRIX, OBJECT_INFO):
-            # (filled per instance by assemble / export_meshes: the object's transform, its info)
+        elif name in (OBJECT_MATRIX, OBJECT_INFO, PARTICLE_INFO):
+            # (filled per instance by assemble / export_meshes: the object's transform, its info, its particle)
             value = np.zeros((n_loop, attribute_channels(name)), np.float32)
         elif name == "object_normal" and corner_normals is not None:
             value = corner_normals            # (object space: Texture Coordinate > Normal)
@@ -490,6 +496,7 @@ def export_meshes(depsgraph, material_table, extra_attributes=()) -> MeshExport:
     objects: dict = {}  # object name -> (index, pass index)
     stats = {"instances": 0, "skipped_non_finite": 0, "skipped_singular": 0,
              "types": {}}
+    particles = ParticleInfoReader(depsgraph)     # (its instances' Particle Info)
 
     for inst in depsgraph.object_instances:
         ob = inst.object
@@ -563,12 +570,14 @@ def export_meshes(depsgraph, material_table, extra_attributes=()) -> MeshExport:
         if slot_map is None:
             slot_map = np.array(mats or [0], np.int32)
             slot_maps[map_key] = slot_map
-        group = groups.setdefault(key, ([], [], [], []))
+        group = groups.setdefault(key, ([], [], [], [], []))
         group[0].append(matrix)
         group[1].append(slot_map)
         group[2].append(_object_id(objects, inst, ob))
         # (an instance whose materials do not read Object Info: zeros, never read)
         group[3].append(_object_info(objects, inst, ob) if OBJECT_INFO in needed else _NO_INFO)
+        # (likewise its particle's Particle Info: particle_info.py)
+        group[4].append(particles.row(inst) if PARTICLE_INFO in needed else _DUMMY_PARTICLE)
         stats["instances"] += 1
 
     # Meshes drawn once: one batch, transformed per vertex before
@@ -596,6 +605,9 @@ def export_meshes(depsgraph, material_table, extra_attributes=()) -> MeshExport:
         if OBJECT_INFO in single_attrs:      # (each mesh's one instance's Object Info)
             infos = np.array([groups[key][3][0] for key in single], np.float32)
             single_attrs[OBJECT_INFO][:] = infos[mesh_index][:, None, :]
+        if PARTICLE_INFO in single_attrs:    # (and its Particle Info)
+            rows = np.array([groups[key][4][0] for key in single], np.float32)
+            single_attrs[PARTICLE_INFO][:] = rows[mesh_index][:, None, :]
         parts_a.append(single_attrs)
         degenerate += dropped
     locals_ = {key: local_mesh(cache[key]) for key in multi}
@@ -609,7 +621,7 @@ def export_meshes(depsgraph, material_table, extra_attributes=()) -> MeshExport:
         ma = {name: np.zeros((total_multi, 3, attribute_channels(name)), np.float32) for name in names}
         offset = 0
         for key in multi:
-            matrices, maps, _objects, _infos = groups[key]
+            matrices, maps, _objects, _infos, _particles = groups[key]
             local = locals_[key]
             t = local.n_triangles
             k = len(matrices)
@@ -632,6 +644,8 @@ def export_meshes(depsgraph, material_table, extra_attributes=()) -> MeshExport:
                     out_a[:] = mats_k[:, None, None, :3, :4].reshape(k, 1, 1, 12)
                 elif name == OBJECT_INFO:        # each instance's Object Info
                     out_a[:] = np.array(groups[key][3], np.float32)[:, None, None, :]
+                elif name == PARTICLE_INFO:      # each instance's particle
+                    out_a[:] = np.array(groups[key][4], np.float32)[:, None, None, :]
             offset += k * t
             degenerate += local.degenerate * k
             parts_o.append(np.repeat(np.array(groups[key][2], np.int32), t))

@@ -60,6 +60,7 @@ from lightcuts_core.texture_mapping import TextureMapping
 LUT_SIZE = 256  # Cycles' RAMP_TABLE_SIZE
 # Particle Info's Random of Cycles' dummy particle (index 0, what an object not
 # instanced by particles reads): hash_uint2_to_float(0, 0) = hash_uint2(0, 0) / (2^32 - 1)
+# (in float64; the rendered value is shader_nodes.dummy_particle_row's float32)
 PARTICLE_RANDOM_OF_INDEX_0 = float(_hash.hash_uint(np.zeros(1, np.uint32), np.zeros(1, np.uint32))[0]) / 0xFFFFFFFF
 _LINEAR_SPACES = {"Non-Color", "Linear Rec.709", "Linear", "Raw", "Linear CIE-XYZ D65",
                   "Linear Rec.2020", "Linear FilmLight E-Gamut", "Generic Data", "Linear CIE-XYZ E"}
@@ -1232,15 +1233,19 @@ class ProgramBuilder:
         return self._info_constant(sock)
 
     def _n_ShaderNodeParticleInfo(self, node, sock, name, feeds):
-        # Cycles svm_node_particle_info of an object not instanced by particles:
-        # object_particle_id 0, the dummy particle ParticleSystemManager zeroes
-        # (scene/particles.cpp): every output 0 but Random =
-        # hash_uint2_to_float(index 0, 0) = hash_uint2(0, 0) / (2^32 - 1).
-        # Instances of a particle system get their particle's values in Cycles:
-        # named by unsupported.py (particle_info_instances)
-        if name == "Random":
-            return self._info_constant(sock, PARTICLE_RANDOM_OF_INDEX_0)
-        return self._info_constant(sock)
+        # Cycles svm_node_particle_info: the particle of the instance
+        # (object_particle_id), per instance in the attribute PARTICLE_INFO
+        # (mesh.py _particle_info: index = persistent_id[0], age = frame -
+        # birth_time, ..., random = hash_uint2_to_float(index, 0)); an object
+        # not instanced by particles reads the dummy particle 0: every output 0
+        # but Random = hash_uint2_to_float(0, 0)
+        which = {"Index": "index", "Random": "random", "Age": "age", "Lifetime": "lifetime",
+                 "Location": "location", "Size": "size", "Velocity": "velocity",
+                 "Angular Velocity": "angular_velocity"}.get(name)
+        if which is None:
+            return self._unsupported(node, feeds, f"output '{name}'")
+        self.attributes.add(shader_nodes.PARTICLE_INFO)
+        return self.emit("particle_info", [], {"output": which}, varying=True)
 
     def _n_ShaderNodeAmbientOcclusion(self, node, sock, name, feeds):
         # Cycles svm_node_ao (AmbientOcclusionNode::compile): Distance 0 and

@@ -197,60 +197,6 @@ def _world_settings(world, warnings):
         warnings.append(f"World '{world.name}': the Volume shader is not supported (ignored)")
 
 
-def _reads_node(tree, idname, seen=None) -> bool:
-    """Whether node ``tree`` (or a node group inside it) has a node of type
-    ``idname`` with an output linked."""
-    if tree is None:
-        return False
-    seen = set() if seen is None else seen
-    if tree.name in seen:
-        return False
-    seen.add(tree.name)
-    for node in tree.nodes:
-        if node.bl_idname == idname and any(o.is_linked for o in node.outputs):
-            return True
-        if node.bl_idname == 'ShaderNodeGroup' and _reads_node(node.node_tree, idname, seen):
-            return True
-    return False
-
-
-def _particle_info_instances(depsgraph, warnings):
-    """An object instanced by a particle system whose material reads Particle
-    Info: Cycles gives each instance its particle's index, age, location...
-    (blender/object.cpp, the particle of the instance's persistent ID); here
-    every object reads the values of one not emitted by particles
-    (addon/export/nodes.py _n_ShaderNodeParticleInfo). Named per object;
-    the instances are walked only when some material reads Particle Info."""
-    import bpy
-    from .nodes import PARTICLE_RANDOM_OF_INDEX_0
-    reads: dict = {}
-
-    def reading(material):
-        original = getattr(material, "original", None) or material
-        if original.name not in reads:
-            reads[original.name] = _reads_node(getattr(original, "node_tree", None), 'ShaderNodeParticleInfo')
-        return reads[original.name]
-
-    if not any(reading(m) for m in bpy.data.materials):
-        return
-    named = set()
-    for inst in depsgraph.object_instances:
-        psys = getattr(inst, "particle_system", None) if inst.is_instance else None
-        if psys is None:
-            continue
-        ob = getattr(inst.object, "original", None) or inst.object
-        if ob.name in named:
-            continue
-        mats = sorted({(getattr(s.material, "original", None) or s.material).name
-                       for s in getattr(ob, "material_slots", ()) if s.material is not None and reading(s.material)})
-        if mats:
-            named.add(ob.name)
-            warnings.append(f"Object '{ob.name}' (instanced by particle system '{psys.name}'): material "
-                            f"{', '.join(repr(m) for m in mats)} reads Particle Info, which is not evaluated per "
-                            "particle; rendered with the values of an object not emitted by particles (Cycles' "
-                            f"particle 0: Random {PARTICLE_RANDOM_OF_INDEX_0:.4f}, every other output 0)")
-
-
 def unsupported_settings(depsgraph, settings=None, produced_passes=()) -> list[str]:
     """Warnings for the settings of the evaluated ``depsgraph`` that are set
     and not honoured. ``settings`` is ``scene.lightcuts`` (indirect light
@@ -272,6 +218,5 @@ def unsupported_settings(depsgraph, settings=None, produced_passes=()) -> list[s
                 materials.setdefault(original.name, slot.material)
     for name in sorted(materials):
         _material_settings(materials[name], warnings)
-    _particle_info_instances(depsgraph, warnings)
     _world_settings(scene.world, warnings)
     return warnings

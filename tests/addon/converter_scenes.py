@@ -220,7 +220,7 @@ import numpy as np
 import texture_scenes as ts
 
 # the kinds test_converters_cycles renders (and make_converter_refs.py makes)
-KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody", "tangent", "window", "noise_texture", "voronoi_texture", "wave_magic", "brick_texture", "procedural_bump", "texture_mapping", "gabor_texture", "bump_backface", "wavelength", "wireframe", "ambient_occlusion", "info_nodes", "wireframe_pixel", "environment_texture", "light_falloff", "sky_texture", "shader_to_rgb", "ies_texture", "bevel", "wireframe_pixel_ortho")
+KINDS = ("hue_sat", "math", "vector_math", "curves", "color_ops", "mix", "map_range", "procedural", "coords", "group", "vector_math_more", "mix_more", "color_modes", "uv_maps", "bright_albedo", "math_edges", "normal_coords", "rgb_to_bw", "float_vector_curves", "map_range_smooth", "map_range_vector", "clamp_range", "vector_rotate", "normal_node", "vector_transform", "camera_nodes", "fresnel", "normal_map_spaces", "object_info", "backface", "noise_blackbody", "tangent", "window", "noise_texture", "voronoi_texture", "wave_magic", "brick_texture", "procedural_bump", "texture_mapping", "gabor_texture", "bump_backface", "wavelength", "wireframe", "ambient_occlusion", "info_nodes", "wireframe_pixel", "environment_texture", "light_falloff", "sky_texture", "shader_to_rgb", "ies_texture", "bevel", "wireframe_pixel_ortho", "particle_info")
 BENT = ("normal_coords", "normal_node", "vector_transform", "camera_nodes", "fresnel", "backface", "tangent", "window",
         "bump_backface")   # the kinds on bent, tilted, smooth planes
 SAMPLES = 64   # Cycles samples per reference (pixel-centre sampling, suns: no noise but the AA filter's)
@@ -1339,6 +1339,74 @@ def _bevel_boxes():
         ob.data.materials.append(bpy.data.materials[f"bevel{k}"])
 
 
+def _particle_info(nt, k):
+    """The emitter plane's own colour: its UV colour plus Particle Info's
+    Random (an object not instanced by particles: Cycles' dummy particle 0,
+    0.8603) and Index (0)."""
+    u, v = _uv(nt)
+    info = nt.nodes.new("ShaderNodeParticleInfo")
+    r = _math(nt, "MULTIPLY_ADD", info.outputs["Random"], 0.3, _lin(nt, u, 0.4, 0.05))
+    g = _math(nt, "MULTIPLY_ADD", info.outputs["Index"], 0.1, _lin(nt, v, 0.4, 0.1))
+    return _rgb(nt, r, g, 0.2)
+
+
+PEBBLES = 40     # particles per plane (emitted over frames -9..1, rendered at frame 1)
+
+
+def _particle_pebbles(scene):
+    """Each plane emits PEBBLES particles (frames -9..1, no physics, random
+    lifetime and size, rendered at frame 1: ages 0-10 frames) instancing a
+    cube (2 x 2 x 2 times the particle size 0.15, -70%, its bottom on the
+    plane, open there) whose colour reads its particle: plane 0 Random
+    through a Color Ramp, plus Index; plane 1 Index, Age, Lifetime, Size
+    and Location through Math. The cubes themselves lie below the view."""
+    scene.frame_set(1)
+    for k in range(2):
+        mat, nt, bsdf = ts._node_material(f"Pebble{k}")
+        info = nt.nodes.new("ShaderNodeParticleInfo")
+        if k == 0:
+            ramp = nt.nodes.new("ShaderNodeValToRGB")
+            ramp.color_ramp.elements[0].color = (0.9, 0.15, 0.1, 1.0)
+            ramp.color_ramp.elements[1].color = (0.1, 0.3, 0.9, 1.0)
+            mid = ramp.color_ramp.elements.new(0.5)
+            mid.color = (0.2, 0.85, 0.2, 1.0)
+            nt.links.new(info.outputs["Random"], ramp.inputs["Fac"])
+            mix = nt.nodes.new("ShaderNodeMix")
+            mix.data_type, mix.blend_type = 'RGBA', 'ADD'
+            mix.inputs["Factor"].default_value = 1.0
+            nt.links.new(ramp.outputs["Color"], mix.inputs[6])
+            idx = _math(nt, "MULTIPLY", info.outputs["Index"], 0.1 / PEBBLES)
+            nt.links.new(_rgb(nt, idx, idx, idx), mix.inputs[7])
+            nt.links.new(mix.outputs[2], bsdf.inputs["Color"])
+        else:
+            sep = nt.nodes.new("ShaderNodeSeparateXYZ")
+            nt.links.new(info.outputs["Location"], sep.inputs[0])
+            r = _lin(nt, info.outputs["Index"], 0.8 / PEBBLES, 0.1)
+            g = _lin(nt, info.outputs["Age"], 0.08, 0.1)
+            b = _math(nt, "MULTIPLY_ADD", info.outputs["Lifetime"], 0.01,
+                      _math(nt, "MULTIPLY_ADD", info.outputs["Size"], 1.5, _lin(nt, sep.outputs["X"], 0.1, 0.0)))
+            nt.links.new(_rgb(nt, r, g, b), bsdf.inputs["Color"])
+        verts = [(i, j, z) for z in (0.0, 2.0) for j in (-1, 1) for i in (-1, 1)]
+        me = bpy.data.meshes.new(f"Pebble{k}")
+        me.from_pydata(verts, [], [(4, 5, 7, 6), (0, 1, 5, 4), (2, 6, 7, 3), (0, 4, 6, 2), (1, 3, 7, 5)])
+        me.validate()
+        me.materials.append(mat)
+        pebble = bpy.data.objects.new(f"Pebble{k}", me)
+        pebble.location = (0.0, 0.0, -30.0)
+        scene.collection.objects.link(pebble)
+        emitter = bpy.data.objects[f"Plane{k}"]
+        emitter.modifiers.new("Scatter", 'PARTICLE_SYSTEM')
+        psys = emitter.particle_systems[0]
+        psys.seed = 3 + k
+        part = psys.settings
+        part.count, part.frame_start, part.frame_end = PEBBLES, -9, 1
+        part.lifetime, part.lifetime_random = 50, 0.6
+        part.particle_size, part.size_random = 0.15, 0.7
+        part.physics_type = 'NO'
+        part.render_type, part.instance_object = 'OBJECT', pebble
+    bpy.context.view_layer.update()
+
+
 def _ao_walls(scene):
     """A grey wall (2 x 0.6 m) standing across each plane at y = 0.6."""
     mat, nt, bsdf = ts._node_material("AOWall")
@@ -1560,7 +1628,7 @@ CHAINS = {"hue_sat": _hue_sat, "math": _math_chain, "vector_math": _vector_math,
           "sky_texture": _sky_texture,
           "shader_to_rgb": _shader_to_rgb,
           "ies_texture": _ies_texture, "bevel": _bevel,
-          "wireframe_pixel_ortho": _wireframe_pixel}
+          "wireframe_pixel_ortho": _wireframe_pixel, "particle_info": _particle_info}
 
 
 def build_scene(kind: str):
@@ -1572,6 +1640,8 @@ def build_scene(kind: str):
         _ao_walls(scene)
     if kind == "bevel":
         _bevel_boxes()
+    if kind == "particle_info":
+        _particle_pebbles(scene)
     if kind == "wireframe_pixel_ortho":
         scene.camera.data.type = "ORTHO"
         scene.camera.data.ortho_scale = 6.0

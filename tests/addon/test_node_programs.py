@@ -62,7 +62,8 @@ def test_unsupported_node_is_named(addon, kind):
 # The Info nodes on triangles: what Cycles 5.0.1 returns on a mesh (measured
 # by rendering each output: every one 0 but Particle Info's Random, the dummy
 # particle's hash_uint2_to_float(0, 0); matched scene info_nodes)
-INFO_NODES = ['ShaderNodeHairInfo', 'ShaderNodePointInfo', 'ShaderNodeParticleInfo', 'ShaderNodeVolumeInfo']
+# (Particle Info reads the instance's particle: test_particle_info_reads_each_instance_particle)
+INFO_NODES = ['ShaderNodeHairInfo', 'ShaderNodePointInfo', 'ShaderNodeVolumeInfo']
 
 
 @pytest.mark.parametrize("kind", INFO_NODES)
@@ -85,34 +86,70 @@ def test_info_nodes_are_cycles_constants_on_meshes(addon, kind):
         assert _convert(mat)[1] == [], out_name
 
 
-def test_particle_info_on_particle_instances_is_named(addon):
-    """An object instanced by a particle system, whose material reads
-    Particle Info (Cycles: its particle's values), is named with its
-    material and particle system; the same material on a plain object is
-    not."""
+def test_particle_info_reads_each_instance_particle(empty_scene):
+    """An object instanced by a particle system (Render As Object) whose
+    material reads Particle Info gets its own particle's values, as Cycles'
+    sync_dupli_particle: index persistent_id[0], random
+    hash_uint2_to_float(index, 0), age frame - birth_time, lifetime,
+    location, size, velocity, angular velocity (checked against each
+    particle read one by one, the instance found by its position); the
+    same object not instanced reads the dummy particle 0; nothing named."""
+    from lightcuts_addon.export.scene import export_scene
     from lightcuts_addon.export.unsupported import unsupported_settings
+    from lightcuts_core.shader_nodes import PARTICLE_INFO_LAYOUT
     mat, nt, bsdf = _material("PerParticle")
     nt.links.new(nt.nodes.new('ShaderNodeParticleInfo').outputs["Age"], bsdf.inputs["Color"])
-    scene = bpy.context.scene
+    scene = empty_scene
     pebble = bpy.data.objects.new("Pebble", bpy.data.meshes.new("Pebble"))
-    pebble.data.from_pydata([(0, 0, 0), (0.1, 0, 0), (0, 0.1, 0)], [], [(0, 1, 2)])
+    pebble.data.from_pydata([(0, 0, 0), (0.01, 0, 0), (0, 0.01, 0)], [], [(0, 1, 2)])
     pebble.data.materials.append(mat)
+    pebble.location = (0.0, 0.0, -5.0)
     emitter = bpy.data.objects.new("Emitter", bpy.data.meshes.new("Emitter"))
     emitter.data.from_pydata([(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)], [], [(0, 1, 2, 3)])
+    emitter.data.materials.append(_material("Ground")[0])
     for ob in (pebble, emitter):
         scene.collection.objects.link(ob)
+    _camera_and_sun(scene)
     try:
-        depsgraph = bpy.context.evaluated_depsgraph_get()
-        assert not any("Particle Info" in w for w in unsupported_settings(depsgraph))
         emitter.modifiers.new("Scatter", 'PARTICLE_SYSTEM')
         part = emitter.particle_systems[0].settings
-        part.count, part.frame_start, part.frame_end = 20, 1, 1
+        part.count, part.frame_start, part.frame_end = 20, -8, 1
+        part.lifetime_random, part.size_random, part.physics_type = 0.6, 0.7, 'NO'
         part.render_type, part.instance_object = 'OBJECT', pebble
+        scene.frame_set(1)
         depsgraph = bpy.context.evaluated_depsgraph_get()
-        depsgraph.update()
-        warnings = [w for w in unsupported_settings(depsgraph) if "Particle Info" in w]
-        assert len(warnings) == 1, warnings
-        assert "'Pebble'" in warnings[0] and "'PerParticle'" in warnings[0] and "Scatter" in warnings[0], warnings
+        assert not any("Particle Info" in w for w in unsupported_settings(depsgraph))
+        lc = export_scene(depsgraph).scene
+        rows = lc.corner_attributes["particle_info"]                         # (T,3,14)
+        assert np.all(rows == rows[:, :1]), "one row per triangle"
+        rows = rows[:, 0]
+        centre = lc.tri_vertices[:, 0]        # (each instance's pebble corner 0: its particle's location)
+        psys = emitter.evaluated_get(depsgraph).particle_systems[0]
+        from lightcuts_core.hash import hash_uint
+
+        def col(name):
+            first, width = PARTICLE_INFO_LAYOUT[name]
+            return rows[:, first] if width == 1 else rows[:, first:first + width]
+        seen = 0
+        for i, pa in enumerate(psys.particles):
+            if pa.alive_state != 'ALIVE':
+                continue
+            t = int(np.argmin(np.linalg.norm(centre - np.array(pa.location), axis=1)))
+            assert np.linalg.norm(centre[t] - np.array(pa.location)) < 1e-4
+            random = float(hash_uint(np.array([i], np.uint32), np.zeros(1, np.uint32))[0]) / 0xFFFFFFFF
+            np.testing.assert_allclose(
+                [col("index")[t], col("random")[t], col("age")[t], col("lifetime")[t], col("size")[t]],
+                [i, random, scene.frame_current_final - pa.birth_time, pa.lifetime, pa.size], rtol=1e-6)
+            for name in ("location", "velocity", "angular_velocity"):
+                np.testing.assert_allclose(col(name)[t], getattr(pa, name), atol=1e-6)
+            seen += 1
+        assert seen >= 10
+        assert len(np.unique(col("age")[col("index") > 0])) > 3       # (births spread over frames -8..1)
+        # the pebble itself (not instanced: its own location) reads the dummy particle
+        own = np.flatnonzero(np.abs(centre[:, 2] + 5.0) < 1e-4)
+        assert len(own) == 1
+        from lightcuts_core.shader_nodes import dummy_particle_row
+        np.testing.assert_array_equal(rows[own[0]], dummy_particle_row())
     finally:
         for ob in (pebble, emitter):
             bpy.data.objects.remove(ob)
