@@ -283,11 +283,13 @@ def _spot_cosines(u: np.ndarray, cos_half: np.ndarray, blend: np.ndarray) -> np.
 # --------------------------------------------------------------------------
 # emission
 # --------------------------------------------------------------------------
-def _emit(scene, n: int, rng: np.random.Generator, offset: float):
+def _emit(scene, n: int, rng: np.random.Generator, offset: float, cancel=None):
     """n light particles over all lights (stratified CDF over the luminance of
     the lights' power). Returns origin (n,3), direction (n,3) unit, power
     (n,3) all float64, particle counts per group and the light of each
-    particle (n,) int64 (VPLs.source)."""
+    particle (n,) int64 (VPLs.source). cancel: checked before every chunk of
+    PARTICLE_CHUNK particles (the random numbers drawn first, as one call
+    each in the unchunked order: the particles do not depend on it)."""
     powers = light_powers(scene)
     kinds = LIGHT_KINDS
     phi = np.concatenate([powers[k] for k in kinds])                  # (L,3)
@@ -302,27 +304,49 @@ def _emit(scene, n: int, rng: np.random.Generator, offset: float):
     if n <= 0 or not total > 0:
         z = np.zeros((0, 3))
         return z, z.copy(), z.copy(), counts_per_kind, np.zeros(0, np.int64)
+    xi_light, xi_u1, shift = rng.random(n), rng.random(n), rng.random(len(weight))
+    chunks = [slice(a, min(a + PARTICLE_CHUNK, n)) for a in range(0, n, PARTICLE_CHUNK)]
     # stratified inverse CDF: u_k = (k + xi_k) / n, light = first cdf > u_k
     cdf = np.cumsum(weight) / total
-    u = (np.arange(n) + rng.random(n)) / n
-    light = np.minimum(np.searchsorted(cdf, u, side="right"), len(weight) - 1)
-    # a zero-weight light can only be chosen through float rounding at the top
-    light = np.where(weight[light] > 0, light, np.flatnonzero(weight > 0)[-1])
-    p = weight / total
-    # Phi_l / (n p_l): every particle carries the same luminance total / n
-    power = phi[light] / (n * p[light])[:, None]
+    light = np.empty(n, np.int64)
+    for rows in chunks:
+        check_cancel(cancel)
+        u = (np.arange(rows.start, rows.stop) + xi_light[rows]) / n
+        lr = np.minimum(np.searchsorted(cdf, u, side="right"), len(weight) - 1)
+        # a zero-weight light can only be chosen through float rounding at the top
+        light[rows] = np.where(weight[lr] > 0, lr, np.flatnonzero(weight > 0)[-1])
     # index j of each particle among its light's c_l particles (sorted by light)
     counts = np.bincount(light, minlength=len(weight))
     start = np.cumsum(counts) - counts
-    j = np.arange(n) - start[light]
+    p = weight / total
+    origin, direction, power = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+    for rows in chunks:
+        check_cancel(cancel)
+        o, d, pw, kinds_rows = _emit_rows(scene, light[rows], np.arange(rows.start, rows.stop), xi_u1[rows],
+                                          shift, counts, start, phi, p, group, n, offset)
+        origin[rows], direction[rows], power[rows] = o, d, pw
+        for k, m in kinds_rows.items():
+            counts_per_kind[k] += m
+    return origin, direction, power, counts_per_kind, light
+
+
+def _emit_rows(scene, light, k, xi_u1, shift, counts, start, phi, p, group, n, offset):
+    """_emit's particles k (R,) of lights ``light`` (R,): origin, direction,
+    power (R,3) float64 and their counts per kind. xi_u1 (R,) their
+    stratification draws, shift (L,) the lights' golden-sequence shifts,
+    counts / start (L,) the particles per light and the first one's index,
+    p (L,) the lights' selection probabilities."""
+    counts_per_kind = {}
+    # Phi_l / (n p_l): every particle carries the same luminance total / n
+    power = phi[light] / (n * p[light])[:, None]
+    j = k - start[light]
     c = counts[light]
-    u1 = (j + rng.random(n)) / c                                      # stratified
-    shift = rng.random(len(weight))
+    u1 = (j + xi_u1) / c                                              # stratified
     u2 = np.mod(j * _INV_GOLDEN + shift[light], 1.0)                  # rotated golden sequence
     g = group[light]
 
-    origin = np.empty((n, 3))
-    direction = np.empty((n, 3))
+    origin = np.empty((light.shape[0], 3))
+    direction = np.empty((light.shape[0], 3))
     n_omni = scene.n_omni
     n_orient = scene.n_oriented
 
@@ -390,7 +414,7 @@ def _emit(scene, n: int, rng: np.random.Generator, offset: float):
                        + radius * (x[:, None] * t + y[:, None] * b))
         direction[sel] = -to_light
         counts_per_kind["directional"] = int(sel.size)
-    return origin, direction, power, counts_per_kind, light
+    return origin, direction, power, counts_per_kind
 
 
 # --------------------------------------------------------------------------
@@ -505,7 +529,7 @@ def _trace(scene, tracer, n, bounces, rng, russian_roulette, offset, geo_normals
     """Trace n particles for ``bounces`` diffuse bounces. Returns the VPL
     arrays (float64 / int8) and per-batch statistics. cancel: checked before
     every chunk of PARTICLE_CHUNK particles of every bounce (cancel.check)."""
-    origin, direction, power, per_kind, source = _emit(scene, n, rng, offset)
+    origin, direction, power, per_kind, source = _emit(scene, n, rng, offset, cancel)
     out_pos, out_nrm, out_int, out_bounce, out_src = [], [], [], [], []
     from .lightsets import particle_rules
     rules = particle_rules(scene)

@@ -89,3 +89,29 @@ def test_a_cancel_after_the_first_chunk_stops_before_the_second(monkeypatch):
     n_pilot = int(0.125 * 160000)
     assert n_pilot >= 20 * chunk
     assert tracer.rays == chunk, f"{tracer.rays} rays traced after the first chunk of {chunk}"
+
+
+def test_a_cancel_during_the_emission_stops_within_a_chunk(monkeypatch):
+    """The emission of a batch (millions of particles for a 4,194,304 VPL
+    budget: 100 s without a check under load, docs/RELIABILITY.md) checks
+    the callback before each chunk of particles: a cancel once the first
+    chunk's particles are made stops before the second, with no ray
+    traced (before: the whole emission, then the check before the first
+    bounce)."""
+    chunk = 1000
+    monkeypatch.setattr(ir, "PARTICLE_CHUNK", chunk, raising=False)
+    made = []
+    rows_of = getattr(ir, "_emit_rows", None)
+    if rows_of is not None:
+        def counting(scene, light, *args):
+            made.append(len(light))
+            return rows_of(scene, light, *args)
+        monkeypatch.setattr(ir, "_emit_rows", counting)
+    scene = make_scene(*box_tris(), CORNELL_RHO, **omni([0.5, 0.45, 0.85]))
+    tracer = CountingTracer(Tracer(scene.tri_vertices, threads=2))
+    try:
+        with pytest.raises(Cancelled):
+            ir.generate_vpls(scene, tracer, 160000, bounces=3, seed=5, cancel=lambda: len(made) > 0)
+    finally:
+        tracer.tracer.close()
+    assert made == [chunk] and tracer.rays == 0, (made, tracer.rays)
