@@ -182,6 +182,7 @@ def test_wireframe_is_native_and_its_pixel_size_named_where_no_camera_ray_reache
     through it sees (a Mix Shader's factor with a Transparent BSDF) or with
     indirect light on (the surfaces that place VPLs); not when it only
     colours a BSDF."""
+    bpy.context.scene.lightcuts.use_indirect = False   # (the session's scene: another module may leave it on)
     mat, nt, bsdf = _material("Wires")
     wire = nt.nodes.new('ShaderNodeWireframe')
     wire.inputs["Size"].default_value = 0.05
