@@ -22,7 +22,9 @@ failed write there keeps the previous file (the safe route on a farm).
 Which file: the still's path (``render.filepath`` with the format's
 extension) or the animation frame's (``render.frame_path``), whichever was
 modified since the render started. Not checked (nothing to read back
-per frame): movie formats; multi-view files (their view suffixes).
+per frame): movie formats; multi-view files (their view suffixes); formats
+the pinned OpenImageIO has no reader for (JPEG 2000), and every file when
+OpenImageIO cannot be imported (lightcuts_core.output.can_read_back).
 """
 
 from __future__ import annotations
@@ -90,8 +92,10 @@ def render_write(scene, depsgraph=None):
     """Blender has written the frame: read it back in full."""
     if not _checked(scene):
         return
-    from lightcuts_core.output import OutputError, verify_image
+    from lightcuts_core.output import OutputError, can_read_back, verify_image
     for path in written_files(scene):
+        if not can_read_back(path):                       # (no reader for its format: not checked)
+            continue
         try:
             if os.stat(path).st_mtime_ns < STATE.started_ns - 2_000_000_000:  # (older: not this frame's)
                 continue

@@ -119,6 +119,20 @@ def _umask() -> int:
     return current_umask()
 
 
+def can_read_back(path: str) -> bool:
+    """True when OpenImageIO is importable and has a reader for the file's
+    extension. Blender's writer makes formats the pinned OpenImageIO cannot
+    read (JPEG 2000): a file of such a format cannot be verified, and is not
+    reported as broken for it."""
+    try:
+        import OpenImageIO as oiio
+    except ImportError:
+        return False
+    ext = os.path.splitext(path)[1].lower().lstrip(".")
+    readers = oiio.get_string_attribute("extension_list")       # "png:png;tiff:tif,tiff;..."
+    return any(ext in entry.partition(":")[2].split(",") for entry in readers.split(";"))
+
+
 def verify_image(path: str, width: int | None, height: int | None, nchannels: int | None = None,
                  target: str | None = None) -> None:
     """Re-open ``path`` and read every subimage's pixels: OutputError if the

@@ -267,3 +267,23 @@ def test_a_failed_write_exits_1_in_blender_background_only(monkeypatch):
     monkeypatch.setattr(write_check, "blender_background", lambda: True)
     write_check._exit_failed()
     assert codes == [1]
+
+
+@pytest.mark.parametrize("file_format, broken_is_reported", [('PNG', True), ('JPEG2000', False)])
+def test_write_check_reports_only_what_it_can_read_back(empty_scene, tmp_path, monkeypatch,
+                                                       file_format, broken_is_reported):
+    """render_write reads the frame back with OpenImageIO: a broken PNG is
+    reported; a JPEG 2000 file (Blender writes it, the pinned OpenImageIO has
+    no reader) is not verified, so a good one is never called broken (before:
+    every .jp2 frame was 'cannot write', and blender -b exited 1)."""
+    from lightcuts_addon import write_check
+    r = empty_scene.render
+    r.image_settings.file_format = file_format
+    r.filepath = str(tmp_path / "frame")
+    path = tmp_path / ("frame" + r.file_extension)
+    path.write_bytes(b"not an image at all" * 10)
+    monkeypatch.setattr(write_check.STATE, "failed", [])
+    monkeypatch.setattr(write_check.STATE, "started_ns", 0)
+    write_check.render_write(empty_scene)
+    assert bool(write_check.STATE.failed) == broken_is_reported, write_check.STATE.failed
+    assert all(str(path) in m for m in write_check.STATE.failed)
