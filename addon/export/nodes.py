@@ -652,6 +652,15 @@ class ProgramBuilder:
         return self.emit("geometry", [], {"which": which}, varying=True)
 
     # textures -----------------------------------------------------------------
+    def _interpolation(self, node):
+        """An image node's interpolation as rendered: Linear or Closest;
+        Cubic and Smart named and rendered as Linear."""
+        interp = node.interpolation
+        if interp not in ("Linear", "Closest"):
+            self.problems.append(f"interpolation '{interp}' of {node.name} is rendered as Linear")
+            return "Linear"
+        return interp
+
     def _missing_texture(self, node, image, name):
         """Output ``name`` (Color or Alpha) of an image texture node whose
         image has no pixels (a missing, truncated, empty or unreadable file):
@@ -686,10 +695,7 @@ class ProgramBuilder:
         idx = self.textures.index(image)
         if idx is None:
             return self._missing_texture(node, image, name)
-        interp = node.interpolation
-        if interp not in ("Linear", "Closest"):
-            self.problems.append(f"interpolation '{interp}' of {node.name} is rendered as Linear")
-            interp = "Linear"
+        interp = self._interpolation(node)
         vec = self.vector_or(node, "Vector", "uv:")
         self.texture_ids.add(idx)
         fp_attr = self._coordinate_source(node.inputs.get("Vector"))
@@ -711,10 +717,7 @@ class ProgramBuilder:
         idx = self.textures.index(image)
         if idx is None:
             return self._missing_texture(node, image, name)
-        interp = node.interpolation
-        if interp not in ("Linear", "Closest"):
-            self.problems.append(f"interpolation '{interp}' of {node.name} is rendered as Linear")
-            interp = "Linear"
+        interp = self._interpolation(node)
         self.texture_ids.add(idx)
         reg = self._once(node, lambda: self.emit(
             "tex_environment", [self._vector_or_position(node)],

@@ -638,3 +638,19 @@ def test_shader_to_rgb_is_named_and_takes_the_inputs_own_value(addon):
     diffuse = [op for op in program.ops if op.kind == "bsdf_diffuse"]
     assert len(diffuse) == 1 and np.allclose(diffuse[0].args[0], [0.2, 0.5, 0.7])
     assert bake_sources(mat) == []
+
+
+@pytest.mark.parametrize("kind", ['ShaderNodeTexImage', 'ShaderNodeTexEnvironment'])
+@pytest.mark.parametrize("interpolation, named", [('Cubic', True), ('Smart', True), ('Closest', False),
+                                                  ('Linear', False)])
+def test_image_interpolation_other_than_linear_or_closest_is_named(addon, kind, interpolation, named):
+    """Image and Environment Textures render Linear or Closest; Cubic and
+    Smart are rendered as Linear and named with the node."""
+    mat, nt, bsdf = _material(f"Interp{kind}{interpolation}")
+    tex = nt.nodes.new(kind)
+    tex.image = bpy.data.images.new(f"px{kind}{interpolation}", 4, 4)
+    tex.interpolation = interpolation
+    nt.links.new(tex.outputs["Color"], bsdf.inputs["Color"])
+    warnings = _convert(mat)[1]
+    hit = [w for w in warnings if f"interpolation '{interpolation}' of {tex.name}" in w]
+    assert bool(hit) == named, warnings
