@@ -103,16 +103,10 @@ def _ao_program():
 
 
 @pytest.mark.parametrize("block", [False, True])
-def test_error_zero_equals_reference_with_ambient_occlusion(block):
+def test_error_zero_equals_reference_with_ambient_occlusion(block, exact_and_reference):
     scene = _plane_scene(_ao_program())
     plain = _plane_scene(sn.Program([sn.Op("bsdf_diffuse", 0, [[0.8, 0.7, 0.6], None])], 1, 0, [], []))
-    renderer = Renderer(scene)
-    try:
-        ref = renderer.render(RenderSettings(reference=True, processes=False))
-        exact = renderer.render(RenderSettings(error=0.0, max_cut=10 ** 7, block_cuts=block,
-                                               visibility_grid=False, processes=False))
-    finally:
-        renderer.close()
+    exact, ref = exact_and_reference(scene, block)
     np.testing.assert_allclose(exact.radiance, ref.radiance, rtol=2e-5, atol=1e-7)
     other = Renderer(plain)
     try:

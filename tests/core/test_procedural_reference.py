@@ -14,8 +14,6 @@ import pytest
 
 from lightcuts_core import shader_nodes as sn
 from lightcuts_core import testscenes
-from lightcuts_core.render import Renderer
-from lightcuts_core.settings import RenderSettings
 from lightcuts_core.textures import ImageTexture
 
 
@@ -50,15 +48,9 @@ def _procedural_scene():
 
 
 @pytest.mark.parametrize("block", [False, True])
-def test_error_zero_equals_reference_with_procedural_textures(block):
+def test_error_zero_equals_reference_with_procedural_textures(block, exact_and_reference):
     scene = _procedural_scene()
-    renderer = Renderer(scene)
-    try:
-        ref = renderer.render(RenderSettings(reference=True, processes=False))
-        exact = renderer.render(RenderSettings(error=0.0, max_cut=10 ** 7, block_cuts=block,
-                                               visibility_grid=False, processes=False))
-    finally:
-        renderer.close()
+    exact, ref = exact_and_reference(scene, block)
     np.testing.assert_allclose(exact.radiance, ref.radiance, rtol=2e-5, atol=1e-7)
     # the material's colour varies over its triangles (the textures are read, not one colour)
     rows = np.flatnonzero(scene.tri_material == 0)

@@ -12,7 +12,6 @@ import pytest
 
 from lightcuts_core import shader_nodes as sn
 from lightcuts_core import testscenes
-from lightcuts_core.render import Renderer, RenderSettings
 from lightcuts_core.scene import SceneError, face_normals, load_scene, save_scene
 from lightcuts_core.surface import SurfaceHit, evaluate_surface, gradient_table
 from lightcuts_core.textures import ImageTexture, build_pyramid, lookup
@@ -232,16 +231,10 @@ def test_closure_weights_mix_per_point():
 
 
 @pytest.mark.parametrize("block", [False, True])
-def test_error_zero_equals_reference_with_textures_and_normal_maps(block):
+def test_error_zero_equals_reference_with_textures_and_normal_maps(block, exact_and_reference):
     scene = _plane_scene(_textured_program(True), [ImageTexture("c", checker(8)),
                                                     ImageTexture("n", _ridges())])
-    renderer = Renderer(scene)
-    try:
-        ref = renderer.render(RenderSettings(reference=True, processes=False))
-        exact = renderer.render(RenderSettings(error=0.0, max_cut=10 ** 7, block_cuts=block,
-                                               visibility_grid=False, processes=False))
-    finally:
-        renderer.close()
+    exact, ref = exact_and_reference(scene, block)
     np.testing.assert_allclose(exact.radiance, ref.radiance, rtol=2e-5, atol=1e-7)
     # the floor is textured (not one colour) and its normals mapped
     floor = scene.tri_material == 0
