@@ -89,9 +89,9 @@ def centre_subpixels(img: np.ndarray, factor: int) -> np.ndarray:
     return np.ascontiguousarray(img.reshape(h, factor, w, factor, -1)[:, c, :, c])
 
 
-def diffuse_material(name, colour):
-    """A new material of one Diffuse BSDF, roughness 0 (Lambert), colour
-    (r, g, b): both renderers model it alike (rho_d = colour)."""
+def empty_material(name):
+    """A new material whose node tree holds only its Material Output:
+    (material, node tree, output node)."""
     import bpy
     mat = bpy.data.materials.new(name)
     mat.use_nodes = True
@@ -99,7 +99,13 @@ def diffuse_material(name, colour):
     for node in list(nt.nodes):
         if node.bl_idname != "ShaderNodeOutputMaterial":
             nt.nodes.remove(node)
-    out = next(n for n in nt.nodes if n.bl_idname == "ShaderNodeOutputMaterial")
+    return mat, nt, next(n for n in nt.nodes if n.bl_idname == "ShaderNodeOutputMaterial")
+
+
+def diffuse_material(name, colour):
+    """A new material of one Diffuse BSDF, roughness 0 (Lambert), colour
+    (r, g, b): both renderers model it alike (rho_d = colour)."""
+    mat, nt, out = empty_material(name)
     diffuse = nt.nodes.new("ShaderNodeBsdfDiffuse")
     diffuse.inputs["Color"].default_value = (*colour, 1.0)
     diffuse.inputs["Roughness"].default_value = 0.0

@@ -48,7 +48,7 @@ def probe(filter_type: str, width: float, spp: int, axis: str, tmp: str) -> np.n
     below (y, transposed) the edge; row j's edge at -1.5 + (j + 1/2) / 100 px
     from the pixel's left (top) edge."""
     import bpy
-    from tools.bench.cycles_reference import cycles_settings, read_rgb
+    from tools.bench.cycles_reference import cycles_settings, empty_material, read_rgb
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
     w, h = (100, PROBE_ROWS) if axis == "x" else (PROBE_ROWS, 100)
@@ -69,13 +69,7 @@ def probe(filter_type: str, width: float, spp: int, axis: str, tmp: str) -> np.n
     mesh = bpy.data.meshes.new("probe_plane")
     mesh.from_pydata(verts, [], [(0, 1, 2, 3)])
     scene.collection.objects.link(bpy.data.objects.new("probe_plane", mesh))
-    mat = bpy.data.materials.new("probe_emission")
-    mat.use_nodes = True
-    nt = mat.node_tree
-    for node in list(nt.nodes):
-        if node.bl_idname != "ShaderNodeOutputMaterial":
-            nt.nodes.remove(node)
-    out = next(n for n in nt.nodes if n.bl_idname == "ShaderNodeOutputMaterial")
+    mat, nt, out = empty_material("probe_emission")
     nt.links.new(nt.nodes.new("ShaderNodeEmission").outputs[0], out.inputs["Surface"])
     mesh.materials.append(mat)
     scene.world = bpy.data.worlds.new("probe_black")
