@@ -17,7 +17,7 @@ gets the same value however its hits are batched (the exact reference and
 Lightcuts share it), and all points x directions go to Embree as one
 batch of occlusion rays (chunked to bound memory).
 
-``Occluder`` is what a shader_nodes.Context holds to trace them: the
+``Occluder`` is what a node_programs.Context holds to trace them: the
 scene's ray tracer (anything with ``occluded(origin, direction, tfar)``)
 and the ray offset off the surface (Cycles excludes the hit's own
 primitive instead: ray.self.prim). Where a material is evaluated without

@@ -22,7 +22,7 @@ for h sampled from the visible normals of the view (microfacet.sample_vndf;
 weight = eval / pdf of both lobes summed), G2 / G1(wo) = (1 + Lambda(wo)) /
 (1 + Lambda(wo) + Lambda(w)). The reflection is the GGX lobe of Fresnel
 F_d(c, eta) that Lightcuts shades and the glossy rays sample (its Fresnel
-coefficient C = W x the reflection colour, shader_nodes.add_ggx); the
+coefficient C = W x the reflection colour, node_programs.Bundle.add_ggx); the
 refraction is sampled here (specular.py), and the same BTDF is the
 transmission lobe that Lightcuts shades with the lights behind the surface
 ("The transmission lobe", below).
@@ -36,7 +36,7 @@ as Cycles' microfacet_beckmann_sample_vndf), weight Cycles' eval / pdf
 (1 - F) (1 + Lambda(wo)) / (1 + Lambda(wo) + Lambda(wt)) as for GGX (the
 value its sampler returns for those normals), no energy compensation (W =
 1: Cycles preserves energy for Multiscatter GGX only). The reflection is
-then a Beckmann lobe (shader_nodes.add_ggx's distribution). Distribution
+then a Beckmann lobe (node_programs.Bundle.add_ggx's distribution). Distribution
 codes are microfacet.DIST_GGX / DIST_BECKMANN, per ray.
 
 W is Cycles' multiscatter compensation of a glass closure

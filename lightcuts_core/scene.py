@@ -318,12 +318,12 @@ class Scene:
     camera_view_matrix: np.ndarray | None = None    # (4,4) float64
     camera_window_matrix: np.ndarray | None = None  # (4,4) float64
 
-    # Per-hit materials (surface.py, shader_nodes.py): per-corner attributes
+    # Per-hit materials (surface.py, node_programs/): per-corner attributes
     # by name ("uv:NAME" (T,3,2), "color:NAME" (T,3,4), "tangent:NAME"
     # (T,3,4) world-space tangent + bitangent sign, "generated", "object"
     # (T,3,3), "uv_pass" (T,3,3) (u, v, 1) of the active render UV map and 0
     # on meshes without one, for the UV pass, aovs.py); one node program per material ('' = the mat_* constants), as
-    # shader_nodes.Program JSON; the image textures the programs look up.
+    # node_programs.Program JSON; the image textures the programs look up.
     corner_attributes: dict = dataclasses.field(default_factory=dict)
     mat_program: tuple = ()
     textures: list = dataclasses.field(default_factory=list)
@@ -727,7 +727,7 @@ class Scene:
         """corner_attributes (T,3,C), mat_program (one per material or
         none), textures (textures.ImageTexture); parses the programs once
         (``self.programs``: a Program or None per material)."""
-        from .shader_nodes import Program
+        from .node_programs import Program
         from .textures import ImageTexture
         t = int(np.asarray(self.tri_vertices).shape[0])
         attrs = {}

@@ -70,7 +70,7 @@ in it (so nothing unsupported is silent while a term is being built).
 
 Materials without a node program are constants per material (the Scene's
 ``mat_*`` arrays); a material with a node program (``Scene.mat_program``,
-shader_nodes.py) is evaluated per point from the hit's attributes (the
+node_programs/) is evaluated per point from the hit's attributes (the
 Scene's ``corner_attributes`` interpolated with the hit's barycentrics, and
 their world-space gradients along the triangle), vectorised over the points
 of each such material. ``SurfaceHit.footprint`` (the ray's width at the hit,
@@ -85,7 +85,7 @@ import json
 import numpy as np
 
 from . import camera
-from . import shader_nodes
+from . import node_programs
 
 # Terms of SurfaceSample the renderer honours beyond diffuse, specular,
 # exponent and normal (see the module docstring): the specular paths
@@ -233,7 +233,7 @@ def _blurred_glass(sample: SurfaceSample, hit: SurfaceHit) -> SurfaceSample:
     lobe of Fresnel A + C F_d(c, eta) (A the reflection's constant, C its
     F weight; eta = ior through the front face, 1 / ior through the back), added to the point's
     GGX lobe if it has one (its eta and distribution kept). A smooth
-    Beckmann glass (transmission_distribution, shader_nodes.Bundle's
+    Beckmann glass (transmission_distribution, node_programs.Bundle's
     smooth_beckmann_w) stays Beckmann: its refraction is sampled from
     Beckmann's normals and a new reflection lobe is Beckmann (Cycles'
     bsdf_microfacet_blur raises alpha only). Points with a Phong lobe and
@@ -335,7 +335,7 @@ def evaluate_surface(scene, hit: SurfaceHit, occluder=None) -> SurfaceSample:
         if batch_of[m] >= 0:
             terms = batches[batch_of[m]].evaluate(_context(scene, hit, rows, occluder), mat[rows])
         else:
-            terms = shader_nodes.evaluate(programs[m], _context(scene, hit, rows, occluder))
+            terms = node_programs.evaluate(programs[m], _context(scene, hit, rows, occluder))
         for name in ("diffuse", "specular", "exponent", "normal", "alpha", "emission", "transmission",
                      "transmission_reflection", "ior"):
             getattr(sample, name)[rows] = getattr(terms, name)
@@ -360,7 +360,7 @@ def evaluate_surface(scene, hit: SurfaceHit, occluder=None) -> SurfaceSample:
     return near_specular_to_mirror(_blurred(sample, hit), direction=hit.direction)
 
 
-# Closure operations whose every argument goes through shader_nodes._f /
+# Closure operations whose every argument goes through node_programs.values._f /
 # _v / _normal_arg, so that a constant may be given per point (_Batch).
 BATCH_OPS = frozenset({"principled", "bsdf_diffuse", "bsdf_glossy", "emission", "transparent",
                        "dielectric", "mix_shader", "add_shader"})
@@ -377,18 +377,18 @@ class _Batch:
     def __init__(self, template, n_registers, surface):
         self.template, self.n_registers, self.surface = template, n_registers, surface
 
-    def evaluate(self, ctx, mat) -> "shader_nodes.Terms":
+    def evaluate(self, ctx, mat) -> "node_programs.Terms":
         """The terms at ctx's points, mat (P,) their materials."""
         regs: list = [None] * self.n_registers
         for kind, out, slots, params in self.template:
             args = [regs[v] if tag == "r" else (None if tag is None else np.take(v, mat, axis=0))
                     for tag, v in slots]
-            for k, value in enumerate(shader_nodes.OPS[kind].fn(ctx, args, params)):
+            for k, value in enumerate(node_programs.OPS[kind].fn(ctx, args, params)):
                 regs[out + k] = value
         bundle = regs[self.surface]
-        if not isinstance(bundle, shader_nodes.Bundle):
-            bundle = shader_nodes.Bundle.zeros(ctx.n)
-        return shader_nodes.resolve(bundle, ctx.normal)
+        if not isinstance(bundle, node_programs.Bundle):
+            bundle = node_programs.Bundle.zeros(ctx.n)
+        return node_programs.resolve(bundle, ctx.normal)
 
 
 def _batches(scene) -> tuple:
@@ -480,7 +480,7 @@ def uniform_shadow(scene) -> np.ndarray:
             value = np.nan
             if not (program.attributes or program.textures
                     or any(op.kind not in UNIFORM_OPS for op in program.ops)):
-                t = shader_nodes.evaluate_constant(program)
+                t = node_programs.evaluate_constant(program)
                 alpha = np.asarray(t.alpha, np.float32)
                 transmission = np.asarray(t.transmission, np.float32).reshape(1, 3)
                 sharp = float(t.exponent[0]) >= MIRROR_EXPONENT or (
@@ -501,7 +501,7 @@ def _programs(scene) -> list:
     progs = getattr(scene, "programs", None)
     if progs is None:
         texts = getattr(scene, "mat_program", ()) or ()
-        progs = [shader_nodes.Program.from_json(t) if t else None for t in texts]
+        progs = [node_programs.Program.from_json(t) if t else None for t in texts]
         if not any(p is not None for p in progs):
             progs = []
         scene.programs = progs
@@ -566,8 +566,8 @@ def cycles_camera_to_world(scene) -> np.ndarray:
     return np.asarray(scene.camera_to_world, np.float64) @ flip
 
 
-def _context(scene, hit: SurfaceHit, rows: np.ndarray, occluder=None) -> "shader_nodes.Context":
-    """The shader_nodes.Context of the hits ``rows``: per-corner attributes
+def _context(scene, hit: SurfaceHit, rows: np.ndarray, occluder=None) -> "node_programs.Context":
+    """The node_programs.Context of the hits ``rows``: per-corner attributes
     interpolated at the hit, (1-u-v) a0 + u a1 + v a2, and their gradients
     along the triangle (gradient_table's rows of the hit triangles)."""
     tri = hit.tri[rows]
@@ -588,7 +588,7 @@ def _context(scene, hit: SurfaceHit, rows: np.ndarray, occluder=None) -> "shader
         return None if table is None else np.take(table, tri, axis=0)    # (P,C,3)
 
     footprint = None if hit.footprint is None else np.asarray(hit.footprint, np.float32)[rows]
-    ctx = shader_nodes.Context(
+    ctx = node_programs.Context(
         rows.size, np.asarray(hit.position, np.float32)[rows], np.asarray(hit.normal, np.float32)[rows],
         np.asarray(hit.geo_normal, np.float32)[rows], -np.asarray(hit.direction, np.float32)[rows],
         footprint, attribute, gradient, scene.textures, cycles_camera_to_world(scene),

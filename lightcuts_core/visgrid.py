@@ -417,7 +417,7 @@ def opaque_materials(scene) -> np.ndarray:
     cached = getattr(scene, "_grid_opaque_materials", None)
     if cached is not None:
         return cached
-    from . import shader_nodes
+    from . import node_programs
     from .surface import _programs, uniform_shadow
     blocks = uniform_shadow(scene) == 0                                    # (M,) (NaN: False)
     transmission = np.asarray(scene.mat_transmission, np.float32).reshape(blocks.size, -1)
@@ -425,7 +425,7 @@ def opaque_materials(scene) -> np.ndarray:
     for m, program in enumerate(_programs(scene)):     # (one per material, a handful)
         if program is not None and blocks[m]:
             # (uniform_shadow gave 0: a program of constant value)
-            t = shader_nodes.evaluate_constant(program)
+            t = node_programs.evaluate_constant(program)
             transmissive[m] |= float(np.max(np.asarray(t.transmission, np.float32))) > 0 or (
                 t.rough_transmission is not None and float(np.max(t.rough_transmission)) > 0)
     out = blocks & ~transmissive

@@ -23,7 +23,8 @@ from __future__ import annotations
 import numpy as np
 
 from lightcuts_core.blackbody import blackbody_rgb
-from lightcuts_core.shader_nodes import BLEND_MODES, MATH_OPERATIONS, _math_fn, blend
+from lightcuts_core.node_programs.ops_color import BLEND_MODES, blend
+from lightcuts_core.node_programs.ops_math import MATH_OPERATIONS, _math_fn
 
 _LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 _ONE = np.ones(3)

@@ -3,7 +3,7 @@
 Cycles sums the closures of a material, each with its weight; Mix Shader
 weights its two inputs by ``1 - Fac`` and ``Fac`` (Fac clamped to [0, 1]),
 Add Shader sums them. The node tree becomes a program (nodes.py) that the
-core evaluates per hit point (lightcuts_core/shader_nodes.py: closures,
+core evaluates per hit point (lightcuts_core/node_programs/: closures,
 weights and textures vectorised over points); a program that reads no
 per-point input (no texture, attribute or geometry) is evaluated once here
 into the per-material constants (the Scene's ``mat_*`` arrays) and not
@@ -43,7 +43,7 @@ Per closure (Cycles 5.0, intern/cycles/kernel/svm/closure.h):
   meaning unchanged) and the IOR of that F0; a GGX lobe of the real
   Fresnel remapped to start at F0 T, weight w = (1-m)(1-t); the diffuse
   base ``rho_d += w B (1 - A)``, A the layer's albedo at the view as
-  Cycles' closure_layering_weight takes it (shader_nodes._principled).
+  Cycles' closure_layering_weight takes it (node_programs.ops_bsdf._principled).
   Emission is not attenuated by metallic or transmission. The node's
   distribution: Multiscatter GGX (lobes times their multiscatter weight)
   or GGX (without it), as Cycles' is_multiggx.
@@ -75,7 +75,7 @@ import dataclasses
 
 import numpy as np
 
-from lightcuts_core import shader_nodes, surface
+from lightcuts_core import node_programs, surface
 from lightcuts_core.path_state import PathState
 
 from .nodes import TextureTable, build_program
@@ -99,7 +99,7 @@ class MaterialInfo:
     # (3,) the reflection's part taking no F (a tinted Principled glass, lightcuts_core/surface.py)
     transmission_reflection_constant: np.ndarray = dataclasses.field(
         default_factory=lambda: np.zeros(3, np.float32))
-    program: object = None  # shader_nodes.Program when the material varies per point
+    program: object = None  # node_programs.Program when the material varies per point
     # (3,) the emission times coverage a mesh light casts when it differs from
     # what camera rays see (a Light Path node: Cycles evaluates a mesh
     # light's emission with PATH_RAY_EMISSION, lightcuts_core/path_state.py);
@@ -125,8 +125,8 @@ def default_surface() -> MaterialInfo:
     material with: a Principled BSDF at its defaults (Base Color 0.8,
     Roughness 0.5, IOR 1.5, Specular IOR Level 0.5), as a node program (its
     layering depends on the view)."""
-    program = shader_nodes.Program(
-        [shader_nodes.Op("principled", 0, [[0.8, 0.8, 0.8], [0.0], [0.5], [1.5], [1.0], None, [0.5],
+    program = node_programs.Program(
+        [node_programs.Op("principled", 0, [[0.8, 0.8, 0.8], [0.0], [0.5], [1.5], [1.0], None, [0.5],
                                            [1.0, 1.0, 1.0], [0.0], [0.0, 0.0, 0.0], [0.0]])], 1, 0)
     info = default_material("Default")
     _info_from_terms(info, _representative_terms(program, []))
@@ -153,14 +153,14 @@ def clear_cache():
 
 
 def _info_from_terms(info: MaterialInfo, terms, row=None) -> None:
-    """Fill info's constants from shader_nodes.Terms (point 0, or the mean
+    """Fill info's constants from node_programs.Terms (point 0, or the mean
     over the points when row is None and there are several)."""
     def pick(a):
         a = np.asarray(a)
         return a.mean(axis=0) if row is None else a[row]
     info.diffuse = pick(terms.diffuse).astype(np.float32)
-    # (GGX lobes, rendered per point: their Phong stand-in, shader_nodes.phong_fallback)
-    specular, exponent = shader_nodes.phong_fallback(terms)
+    # (GGX lobes, rendered per point: their Phong stand-in, node_programs.phong_fallback)
+    specular, exponent = node_programs.phong_fallback(terms)
     info.specular = pick(specular).astype(np.float32)
     # the exponent of the mean roughness lobe: average the exponents' roughness
     info.exponent = float(np.median(exponent)) if row is None else float(exponent[row])
@@ -202,8 +202,8 @@ def _representative_terms(program, textures, path=None):
         return None
 
     z = np.tile(np.array([[0.0, 0.0, 1.0]], np.float32), (n, 1))
-    ctx = shader_nodes.Context(n, uv, z, z, z, None, attribute, None, textures, path=path)
-    return shader_nodes.evaluate(program, ctx)
+    ctx = node_programs.Context(n, uv, z, z, z, None, attribute, None, textures, path=path)
+    return node_programs.evaluate(program, ctx)
 
 
 def convert_material(material, textures: TextureTable | None = None) -> tuple[MaterialInfo, list[str]]:
@@ -248,7 +248,7 @@ def convert_material(material, textures: TextureTable | None = None) -> tuple[Ma
             info.light_emission = (np.asarray(lit.emission, np.float64)
                                    * np.asarray(lit.alpha, np.float64)[:, None]).mean(0).astype(np.float32)
     else:
-        terms = shader_nodes.evaluate_constant(program)
+        terms = node_programs.evaluate_constant(program)
         _info_from_terms(info, terms, 0)
     # Terms exported but not rendered yet: warn (surface.RENDERED_TERMS).
     rendered = surface.RENDERED_TERMS

@@ -19,7 +19,7 @@ import dataclasses
 import math
 
 import numpy as np
-from lightcuts_core.shader_nodes import OBJECT_INFO, OBJECT_MATRIX, PARTICLE_INFO, PARTICLE_INFO_CHANNELS
+from lightcuts_core.node_programs.attributes import OBJECT_INFO, OBJECT_MATRIX, PARTICLE_INFO, PARTICLE_INFO_CHANNELS
 from lightcuts_core.scene import MAX_COORDINATE
 
 from .particle_info import DUMMY as _DUMMY_PARTICLE_ROW, ParticleInfoReader

@@ -1,4 +1,4 @@
-"""Blender shader node trees -> lightcuts_core.shader_nodes programs.
+"""Blender shader node trees -> lightcuts_core.node_programs programs.
 
 ``build_program(material, textures)`` walks the tree from the Material
 Output's Surface input and emits one operation per node output it reaches
@@ -53,14 +53,15 @@ from dataclasses import dataclass
 import math
 
 import numpy as np
-from lightcuts_core import hash as _hash, shader_nodes, surface
+from lightcuts_core import hash as _hash, node_programs, surface
+from lightcuts_core.shading import LUMINANCE
 from lightcuts_core.textures import ImageTexture
 from lightcuts_core.texture_mapping import TextureMapping
 
 LUT_SIZE = 256  # Cycles' RAMP_TABLE_SIZE
 # Particle Info's Random of Cycles' dummy particle (index 0, what an object not
 # instanced by particles reads): hash_uint2_to_float(0, 0) = hash_uint2(0, 0) / (2^32 - 1)
-# (in float64; the rendered value is shader_nodes.dummy_particle_row's float32)
+# (in float64; the rendered value is node_programs.attributes.dummy_particle_row's float32)
 PARTICLE_RANDOM_OF_INDEX_0 = float(_hash.hash_uint(np.zeros(1, np.uint32), np.zeros(1, np.uint32))[0]) / 0xFFFFFFFF
 _LINEAR_SPACES = {"Non-Color", "Linear Rec.709", "Linear", "Raw", "Linear CIE-XYZ D65",
                   "Linear Rec.2020", "Linear FilmLight E-Gamut", "Generic Data", "Linear CIE-XYZ E"}
@@ -256,7 +257,7 @@ class _Typed:
 # docs/MATERIALS.md). The benchmark sets these to compare the mappings.
 MULTISCATTER = {"MULTI_GGX": True, "GGX": False, "BECKMANN": False, "ASHIKHMIN_SHIRLEY": False}
 # The distributions with a lobe of their own (the "distribution" param of
-# shader_nodes' bsdf_glossy); the others are GGX lobes.
+# node_programs.ops_bsdf's bsdf_glossy); the others are GGX lobes.
 OWN_LOBE = ("BECKMANN", "ASHIKHMIN_SHIRLEY")
 
 
@@ -284,11 +285,11 @@ class ProgramBuilder:
 
     # -- emitting --------------------------------------------------------------
     def emit(self, kind, args, params=None, n_out=None, varying=False) -> int:
-        n_out = n_out or shader_nodes.OPS[kind].n_out
+        n_out = n_out or node_programs.OPS[kind].n_out
         out = self.n
         self.n += n_out
         idx = len(self.ops)
-        self.ops.append(shader_nodes.Op(kind, out, list(args), dict(params or {})))
+        self.ops.append(node_programs.Op(kind, out, list(args), dict(params or {})))
         deps = {idx}
         for a in args:
             if isinstance(a, int):
@@ -324,7 +325,7 @@ class ProgramBuilder:
             except TypeError:
                 vals = [float(value)]
             if want == 'float' and len(vals) > 1:
-                vals = [float(np.dot(vals, shader_nodes.LUMINANCE))] if sock.type == 'RGBA' else [float(np.mean(vals))]
+                vals = [float(np.dot(vals, LUMINANCE))] if sock.type == 'RGBA' else [float(np.mean(vals))]
             return vals
         reg, from_sock = src
         if reg is None:
@@ -664,7 +665,7 @@ class ProgramBuilder:
     def _missing_texture(self, node, image, name):
         """Output ``name`` (Color or Alpha) of an image texture node whose
         image has no pixels (a missing, truncated, empty or unreadable file):
-        Cycles' missing texture, shader_nodes.TEX_IMAGE_MISSING (magenta,
+        Cycles' missing texture, node_programs.ops_texture_image.TEX_IMAGE_MISSING (magenta,
         alpha 1), as Cycles' image manager substitutes "a 1x1 pixels pink
         image" for an image that fails to load (scene/image.cpp), named in a
         warning with the node and the image's file."""
@@ -672,7 +673,7 @@ class ProgramBuilder:
                    f"'{image.filepath}'); rendered magenta, as Cycles' missing texture")
         if problem not in self.problems:  # (once for its Color and Alpha outputs)
             self.problems.append(problem)
-        r, g, b, a = shader_nodes.TEX_IMAGE_MISSING
+        r, g, b, a = node_programs.ops_texture_image.TEX_IMAGE_MISSING
         return self.emit("const", [[r, g, b]]) if name == "Color" else self.emit("const", [[a]])
 
     def _n_ShaderNodeTexImage(self, node, sock, name, feeds):
@@ -957,14 +958,14 @@ class ProgramBuilder:
 
     def _n_ShaderNodeMath(self, node, sock, name, feeds):
         op = node.operation
-        if op not in shader_nodes.MATH_OPERATIONS:
+        if op not in node_programs.ops_math.MATH_OPERATIONS:
             return self._unsupported(node, feeds, f"operation {op}")
         args = [self.input(node, i, 'float') for i in range(3)]
         return self.emit("math", args, {"operation": op, "clamp": bool(node.use_clamp)})
 
     def _n_ShaderNodeVectorMath(self, node, sock, name, feeds):
         op = node.operation
-        if op not in shader_nodes.VECTOR_MATH_OPERATIONS:
+        if op not in node_programs.ops_math.VECTOR_MATH_OPERATIONS:
             return self._unsupported(node, feeds, f"operation {op}")
         args = [self.input(node, 0, 'vector'), self.input(node, 1, 'vector'), self.input(node, 2, 'vector'),
                 self.input(node, "Scale", 'float')]
@@ -975,7 +976,7 @@ class ProgramBuilder:
         dt = node.data_type
         if dt not in ("FLOAT", "VECTOR", "RGBA"):
             return self._unsupported(node, feeds, f"data type {dt}")
-        if dt == "RGBA" and node.blend_type not in shader_nodes.BLEND_MODES:
+        if dt == "RGBA" and node.blend_type not in node_programs.ops_color.BLEND_MODES:
             return self._unsupported(node, feeds, f"blend mode {node.blend_type}")
         want = 'float' if dt == "FLOAT" else 'vector'
         inputs = [s for s in node.inputs if s.enabled]
@@ -990,7 +991,7 @@ class ProgramBuilder:
                           "clamp_result": bool(node.clamp_result), "uniform": uniform})
 
     def _n_ShaderNodeMixRGB(self, node, sock, name, feeds):
-        if node.blend_type not in shader_nodes.BLEND_MODES:
+        if node.blend_type not in node_programs.ops_color.BLEND_MODES:
             return self._unsupported(node, feeds, f"blend mode {node.blend_type}")
         return self.emit("mix", [self.input(node, "Fac", 'float'), self.input(node, 1, 'vector'),
                                  self.input(node, 2, 'vector')],
@@ -1117,10 +1118,10 @@ class ProgramBuilder:
     def _n_ShaderNodeVectorTransform(self, node, sock, name, feeds):
         # Cycles svm_node_vector_transform: Point, Vector, Normal between world,
         # object (the instance's transform, the attribute OBJECT_MATRIX) and
-        # camera space (Cycles' camera axes: shader_nodes.Context.camera_to_world)
+        # camera space (Cycles' camera axes: node_programs.Context.camera_to_world)
         src, dst = node.convert_from, node.convert_to
         if 'OBJECT' in (src, dst) and src != dst:
-            self.attributes.add(shader_nodes.OBJECT_MATRIX)
+            self.attributes.add(node_programs.attributes.OBJECT_MATRIX)
         return self.emit("vector_transform", [self.input(node, "Vector", 'vector')],
                          {"type": node.vector_type, "convert_from": src, "convert_to": dst},
                          varying=src != dst)
@@ -1134,7 +1135,7 @@ class ProgramBuilder:
                  "Random": "random"}.get(name)
         if which is None:
             return self._unsupported(node, feeds, f"output '{name}'")
-        self.attributes.add(shader_nodes.OBJECT_MATRIX if which == "location" else shader_nodes.OBJECT_INFO)
+        self.attributes.add(node_programs.attributes.OBJECT_MATRIX if which == "location" else node_programs.attributes.OBJECT_INFO)
         return self.emit("object_info", [], {"output": which}, varying=True)
 
     def _n_ShaderNodeWavelength(self, node, sock, name, feeds):
@@ -1145,7 +1146,7 @@ class ProgramBuilder:
         # Cycles svm_node_light_path of the ray's path state (lightcuts_core/
         # path_state.py: camera and specular hits, shadow rays, mesh lights'
         # emission, VPLs); what is not Cycles' somewhere is named here
-        if name not in shader_nodes.LIGHT_PATH_OUTPUTS:
+        if name not in node_programs.ops_input.LIGHT_PATH_OUTPUTS:
             return self._unsupported(node, feeds, f"output '{name}'")
         where = f"Light Path '{node.name}' output '{name}'"
         if name == "Ray Length":
@@ -1162,7 +1163,7 @@ class ProgramBuilder:
                 "camera hit directly (Cycles': the depths of the shading point's path, one bounce further for "
                 "VPLs of later bounces)")
         reg = self._once(node, lambda: self.emit("light_path", [], varying=True))
-        return reg + shader_nodes.LIGHT_PATH_OUTPUTS.index(name)
+        return reg + node_programs.ops_input.LIGHT_PATH_OUTPUTS.index(name)
 
     def _ray_length_warning(self, where):
         """The places where the engine has no ray length (Light Path's Ray
@@ -1180,7 +1181,7 @@ class ProgramBuilder:
             return self.emit("light_falloff", [self.input(node, "Strength", 'float'),
                                                self.input(node, "Smooth", 'float')], varying=True)
         reg = self._once(node, build)
-        return reg + shader_nodes.LIGHT_FALLOFF_OUTPUTS.index(name)
+        return reg + node_programs.ops_input.LIGHT_FALLOFF_OUTPUTS.index(name)
 
     def _n_ShaderNodeShaderToRGB(self, node, sock, name, feeds):
         # EEVEE-only: Cycles 5.0.1 creates no node for it, so its links are
@@ -1247,7 +1248,7 @@ class ProgramBuilder:
                  "Angular Velocity": "angular_velocity"}.get(name)
         if which is None:
             return self._unsupported(node, feeds, f"output '{name}'")
-        self.attributes.add(shader_nodes.PARTICLE_INFO)
+        self.attributes.add(node_programs.attributes.PARTICLE_INFO)
         return self.emit("particle_info", [], {"output": which}, varying=True)
 
     def _n_ShaderNodeAmbientOcclusion(self, node, sock, name, feeds):
@@ -1289,7 +1290,7 @@ class ProgramBuilder:
         # Cycles svm_node_tangent: radial about an axis of the Generated
         # coordinates, or the UV map's tangent
         attr = "tangent:" + node.uv_map if node.direction_type == 'UV_MAP' else "generated"
-        self.attributes.update((attr, shader_nodes.OBJECT_MATRIX))
+        self.attributes.update((attr, node_programs.attributes.OBJECT_MATRIX))
         return self.emit("tangent", [], {"direction": node.direction_type, "axis": node.axis, "attribute": attr},
                          varying=True)
 
@@ -1297,7 +1298,7 @@ class ProgramBuilder:
         if node.space != 'TANGENT':
             # object / world space (Cycles svm_node_normal_map; the Blender spaces negate y and z)
             if node.space.endswith("OBJECT"):
-                self.attributes.add(shader_nodes.OBJECT_MATRIX)
+                self.attributes.add(node_programs.attributes.OBJECT_MATRIX)
             return self.emit("normal_map_space", [self.input(node, "Strength", 'float'),
                                                   self.input(node, "Color", 'vector')],
                              {"space": node.space}, varying=True)
@@ -1428,10 +1429,10 @@ def build_program(material, textures: TextureTable):
     if surface is None:
         surface = builder.emit("bsdf_diffuse", [[0.8, 0.8, 0.8], None])
     # (a linked Displacement / Volume is named by unsupported.py)
-    # glossy lobes of different roughness merge into one (shader_nodes.resolve),
+    # glossy lobes of different roughness merge into one (node_programs.resolve),
     # a rough Glass BSDF's reflection among them; rough dielectrics' refractions
     # (Glass, Refraction, a Principled BSDF's transmission) into one
-    # transmission lobe of their weighted roughness (shader_nodes.Bundle.trough_*)
+    # transmission lobe of their weighted roughness (node_programs.Bundle.trough_*)
     from lightcuts_core.surface import MIRROR_ROUGHNESS
 
     def _rough_dielectric(op):   # (its roughness above the mirror threshold, or textured)
@@ -1464,14 +1465,14 @@ def build_program(material, textures: TextureTable):
         builder.problems.append(f"glass and refraction closures of roughness {_shown(rough_t)} are rendered as "
                                 "one transmission lobe of their weighted roughness")
     # ... and of different distributions into one of the distribution of
-    # their largest weight (shader_nodes.resolve)
+    # their largest weight (node_programs.resolve)
     dists = {op.params.get("distribution", "GGX") for op in builder.ops
              if op.kind in ("principled", "bsdf_glossy") or (op.kind == "dielectric" and _rough_glass(op))}
     if len(dists) > 1:
         builder.problems.append(f"glossy closures of distributions {', '.join(sorted(dists))} are rendered as one "
                                 "lobe of the distribution of their largest weight")
     builder.problems += _pixel_size_problems(builder)
-    program = shader_nodes.Program(builder.ops, builder.n, surface, sorted(builder.attributes),
+    program = node_programs.Program(builder.ops, builder.n, surface, sorted(builder.attributes),
                                    sorted(builder.texture_ids))
     program.check()
     program.varying = surface in builder.varying or any(

@@ -7,7 +7,7 @@ evaluated depsgraph as Cycles' BlenderSync::sync_dupli_particle does
   particle system (DepsgraphObjectInstance.particle_system); an index past
   the particles (a child particle: "don't handle child particles yet") or
   an instance not made by particles reads Cycles' dummy particle 0
-  (lightcuts_core.shader_nodes.dummy_particle_row);
+  (lightcuts_core.node_programs.attributes.dummy_particle_row);
 - index = persistent_id[0], age = scene.frame_current_final - birth_time,
   lifetime, location, size, velocity, angular_velocity of that particle;
 - random = hash_uint2_to_float(index, 0) = hash_uint2(index, 0) / (2^32 - 1)
@@ -15,7 +15,7 @@ evaluated depsgraph as Cycles' BlenderSync::sync_dupli_particle does
 
 Each particle system's arrays are read once (foreach_get); an instance
 costs one row lookup. The rows are the attribute
-lightcuts_core.shader_nodes.PARTICLE_INFO (layout PARTICLE_INFO_LAYOUT).
+lightcuts_core.node_programs.attributes.PARTICLE_INFO (layout PARTICLE_INFO_LAYOUT).
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ import dataclasses
 
 import numpy as np
 from lightcuts_core import hash as _hash
-from lightcuts_core.shader_nodes import PARTICLE_INFO_CHANNELS, PARTICLE_INFO_LAYOUT, dummy_particle_row
+from lightcuts_core.node_programs.attributes import PARTICLE_INFO_CHANNELS, PARTICLE_INFO_LAYOUT, dummy_particle_row
 
 DUMMY = dummy_particle_row()
 

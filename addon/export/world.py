@@ -44,7 +44,7 @@ under the world only):
 - Any other graph (a Sky Texture, a Gradient / Noise, another projection,
   a Mix Shader of two backgrounds, a linked Strength, Light Path...): the
   surfaces' node program (addon/export/nodes.py, lightcuts_core.
-  shader_nodes; Background = Emission) evaluated at the texel centres of a
+  node_programs; Background = Emission) evaluated at the texel centres of a
   1024 x 512 equirectangular map (GRAPH_MAP_WIDTH: Cycles' default world
   importance-map resolution), with Cycles' background shader data
   (shader_setup_from_background: P = D, N = Ng = wi = -D; _world_context),
@@ -328,25 +328,25 @@ def _world_builder_class():
 
 
 def _world_context(direction, textures, path):
-    """The shader_nodes.Context of background rays along ``direction`` (P,3):
+    """The node_programs.Context of background rays along ``direction`` (P,3):
     Cycles' shader_setup_from_background (kernel/geom/shader_data.h):
     P = D, N = Ng = I = -D, no object. So the Texture Coordinate's
     Generated and Object = D (TextureCoordinateNode::compile: NODE_GEOM_P in
     the background; NODE_TEXCO_OBJECT of sd->P without an object), its Normal
     = sd->N = -D, Reflection = I = -D; Geometry Position D, Normal -D,
     Incoming -D; UV and attributes 0 (no mesh)."""
-    from lightcuts_core import shader_nodes
+    from lightcuts_core import node_programs
     d = np.ascontiguousarray(direction, np.float32)
     back = np.ascontiguousarray(-d)
     attrs = {"generated": d, "object": d, "object_normal": back}
-    return shader_nodes.Context(d.shape[0], d, back, back, back, None, lambda name: attrs.get(name),
+    return node_programs.Context(d.shape[0], d, back, back, back, None, lambda name: attrs.get(name),
                                 textures=textures, path=path)
 
 
 def _graph_program(output):
-    """(builder, TextureTable, shader_nodes.Program or None, reads Light Path)
+    """(builder, TextureTable, node_programs.Program or None, reads Light Path)
     of the world graph feeding ``output``'s Surface."""
-    from lightcuts_core import shader_nodes
+    from lightcuts_core import node_programs
     from . import nodes
     textures = nodes.TextureTable()
     # (the world as the builder's material: the nodes it does not evaluate
@@ -356,7 +356,7 @@ def _graph_program(output):
     surface = builder.follow(output.inputs["Surface"])[0]
     if surface is None:
         return builder, textures, None, False
-    program = shader_nodes.Program(builder.ops, builder.n, surface, sorted(builder.attributes),
+    program = node_programs.Program(builder.ops, builder.n, surface, sorted(builder.attributes),
                                    sorted(builder.texture_ids)).check()
     return builder, textures, program, any(op.kind == "light_path" for op in program.ops)
 
@@ -394,11 +394,11 @@ def _baked_map(world):
 def _graph_map(world, output, warnings):
     """The world's node graph from ``output``'s Surface, evaluated with the
     surfaces' node program (addon/export/nodes.py, lightcuts_core.
-    shader_nodes) at the texel centres of a GRAPH_MAP_WIDTH x /2 map:
+    node_programs) at the texel centres of a GRAPH_MAP_WIDTH x /2 map:
     dict(image (H,W,3) what camera rays see, light (H,W,3) or None: the map
     of the lighting paths when the graph reads Light Path), or None when the
     program cannot be built."""
-    from lightcuts_core import path_state, shader_nodes
+    from lightcuts_core import path_state, node_programs
     builder, textures, program, reads_path = _graph_program(output)
     bakeable = builder.bake_sources and not reads_path and not builder.unbakeable
     baked = _baked_map(world) if bakeable else None
@@ -430,7 +430,7 @@ def _graph_map(world, output, warnings):
 
     def tabulate(path):
         ctx = _world_context(direction, textures.textures, path)
-        terms = shader_nodes.evaluate(program, ctx)
+        terms = node_programs.evaluate(program, ctx)
         return np.ascontiguousarray(terms.emission.reshape(height, width, 3), np.float32)
 
     n = direction.shape[0]

@@ -152,7 +152,7 @@ def test_multi_material_mesh(empty_scene):
     assert set(lc2.tri_material.tolist()) == {0}
     assert lc2.mat_program and lc2.mat_program[0]
     # (the constants: head-on, the base under a layer of albedo ~F0 = 0.04;
-    # the GGX lobe's Phong stand-in F(1) W, shader_nodes.phong_fallback)
+    # the GGX lobe's Phong stand-in F(1) W, node_programs.phong_fallback)
     assert np.all((lc2.mat_diffuse[0] > 0.8 * 0.95) & (lc2.mat_diffuse[0] < 0.8))
     np.testing.assert_allclose(lc2.mat_specular[0], 0.04, rtol=0.05)
 

@@ -34,12 +34,12 @@ def _convert(mat):
 
 def _evaluate(program, n):
     """A material's per-point program evaluated at n points of normal +z
-    seen from (0.6, 0, 0.8): its shader_nodes.Terms."""
-    from lightcuts_core import shader_nodes
+    seen from (0.6, 0, 0.8): its node_programs.Terms."""
+    from lightcuts_core import node_programs
     z = np.tile(np.array([[0.0, 0.0, 1.0]], np.float32), (n, 1))
     view = np.tile(np.array([[0.6, 0.0, 0.8]], np.float32), (n, 1))
-    ctx = shader_nodes.Context(n, np.zeros((n, 3), np.float32), z, z, view, None, lambda name: None)
-    return shader_nodes.evaluate(program, ctx)
+    ctx = node_programs.Context(n, np.zeros((n, 3), np.float32), z, z, view, None, lambda name: None)
+    return node_programs.evaluate(program, ctx)
 
 
 def _layer(roughness, ior, mu=1.0):
@@ -245,7 +245,7 @@ def test_glossy_distribution_lobe(addon, distribution, multiscatter):
     Multiscatter GGX with its multiscatter weight, GGX without; Beckmann and
     Ashikhmin-Shirley their own lobes (microfacet.DIST_*), single-scattering
     as Cycles renders them (no energy compensation); none named in a warning."""
-    from lightcuts_core import microfacet as mf, shader_nodes as sn
+    from lightcuts_core import microfacet as mf, node_programs as sn
     mat, nt, out = _material(f"Gloss{distribution}")
     glossy = _node(nt, 'ShaderNodeBsdfGlossy', Color=(0.5, 0.5, 0.5, 1.0), Roughness=0.6)
     glossy.distribution = distribution
@@ -273,7 +273,7 @@ def test_metallic_distribution_lobe(addon, distribution, code):
     GGX): Beckmann its own lobe with the F82-tint Fresnel (Cycles 5.0.1
     svm/closure.h: bsdf_microfacet_beckmann_setup then the F82 set-up, no
     energy compensation), not named in a warning."""
-    from lightcuts_core import microfacet as mf, shader_nodes as sn
+    from lightcuts_core import microfacet as mf, node_programs as sn
     mat, nt, out = _material(f"Metal{distribution}")
     node = _node(nt, 'ShaderNodeBsdfMetallic', **{"Base Color": (0.6, 0.5, 0.4, 1.0), "Roughness": 0.4})
     node.distribution = distribution
@@ -322,9 +322,9 @@ def test_two_glossy_roughnesses_warn(addon):
 
 def test_glass_and_refraction_roughnesses_warn(addon):
     """A rough Glass BSDF's reflection merges with the material's glossy
-    lobes (shader_nodes.resolve) and rough Glass / Refraction BSDFs'
+    lobes (node_programs.resolve) and rough Glass / Refraction BSDFs'
     refractions into one transmission lobe of their weighted roughness
-    (shader_nodes.Bundle.trough_*): two roughnesses of either are named in a
+    (node_programs.Bundle.trough_*): two roughnesses of either are named in a
     warning; a smooth glass (a delta, no lobe) or the same roughness twice
     is not."""
     cases = (  # (closure a, its roughness, closure b, its roughness, glossy warned, transmission warned)
@@ -352,9 +352,9 @@ def test_glass_and_refraction_roughnesses_warn(addon):
 
 def test_two_glossy_distributions_warn(addon):
     """Glossy closures of different distributions in one material become one
-    lobe (shader_nodes.resolve: the distribution of the largest weight),
+    lobe (node_programs.resolve: the distribution of the largest weight),
     named in a warning; the same distribution twice is not."""
-    from lightcuts_core import microfacet as mf, shader_nodes as sn
+    from lightcuts_core import microfacet as mf, node_programs as sn
     for dist_b, named in (("GGX", True), ("BECKMANN", False)):
         mat, nt, out = _material(f"TwoDists{dist_b}")
         mix = _node(nt, 'ShaderNodeMixShader', Fac=0.7)

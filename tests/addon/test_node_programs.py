@@ -96,7 +96,7 @@ def test_particle_info_reads_each_instance_particle(empty_scene):
     same object not instanced reads the dummy particle 0; nothing named."""
     from lightcuts_addon.export.scene import export_scene
     from lightcuts_addon.export.unsupported import unsupported_settings
-    from lightcuts_core.shader_nodes import PARTICLE_INFO_LAYOUT
+    from lightcuts_core.node_programs.attributes import PARTICLE_INFO_LAYOUT
     mat, nt, bsdf = _material("PerParticle")
     nt.links.new(nt.nodes.new('ShaderNodeParticleInfo').outputs["Age"], bsdf.inputs["Color"])
     scene = empty_scene
@@ -148,7 +148,7 @@ def test_particle_info_reads_each_instance_particle(empty_scene):
         # the pebble itself (not instanced: its own location) reads the dummy particle
         own = np.flatnonzero(np.abs(centre[:, 2] + 5.0) < 1e-4)
         assert len(own) == 1
-        from lightcuts_core.shader_nodes import dummy_particle_row
+        from lightcuts_core.node_programs.attributes import dummy_particle_row
         np.testing.assert_array_equal(rows[own[0]], dummy_particle_row())
     finally:
         for ob in (pebble, emitter):

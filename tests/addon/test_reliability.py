@@ -163,7 +163,7 @@ def _image_textured_floor(scene, tmp_path, damage):
 def test_missing_or_corrupt_image_renders_as_cycles(empty_scene, tmp_path, damage):
     """An Image Texture whose file is missing or corrupt renders as Cycles
     5.0.1 renders it, magenta (Cycles' image manager puts a 1x1 pink image
-    in its place; shader_nodes.TEX_IMAGE_MISSING, the UDIM path's colour),
+    in its place; node_programs.ops_texture_image.TEX_IMAGE_MISSING, the UDIM path's colour),
     with a warning naming the material, the node and the image. Before:
     rendered black (the floor 0 where Cycles has (k, 0, k)). Against a
     Cycles render of the same scene (direct light, pixel-centre filter)."""

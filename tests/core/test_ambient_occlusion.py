@@ -1,5 +1,5 @@
 """The Ambient Occlusion node (lightcuts_core.ambient_occlusion, the
-shader_nodes op "ambient_occlusion"): its directions are cosine-weighted
+node_programs op "ambient_occlusion"): its directions are cosine-weighted
 unit vectors about N, its estimate against closed forms (a point at the
 foot of a wall: half the cosine-weighted hemisphere is blocked; nothing
 within the distance: 1; the Inside flag looks through the floor), no
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from lightcuts_core import ambient_occlusion as ao
-from lightcuts_core import shader_nodes as sn
+from lightcuts_core import node_programs as sn
 from lightcuts_core.raytrace import Tracer
 from lightcuts_core.render import Renderer, RenderSettings
 

@@ -11,7 +11,7 @@ import pytest
 
 from lightcuts_core import ambient_occlusion as ao
 from lightcuts_core import bevel
-from lightcuts_core import shader_nodes as sn
+from lightcuts_core import node_programs as sn
 from lightcuts_core.raytrace import Tracer
 
 UP = np.array([0.0, 0.0, 1.0])

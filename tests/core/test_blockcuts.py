@@ -136,7 +136,7 @@ def _checker_floor(dark):
     node of its own colour, times a fine checker on the floor (UV = x, y in
     metres, 64 texels per metre, Closest: neighbouring pixels differ) of
     1 and `dark` (1: one colour)."""
-    from lightcuts_core import shader_nodes as sn
+    from lightcuts_core import node_programs as sn
     from lightcuts_core.textures import ImageTexture
     scene = testscenes.room_with_mixed_lights(n_omni=60, n_oriented=60, n_sun=8, n_sky=64, width=48, height=36)
     n = 64
@@ -200,7 +200,7 @@ def _ridged_room():
     every 1-3 pixels; UVs = each triangle's plane axes, 5 m per texture), a
     Diffuse BSDF node of the material's colour, and on the materials with
     a glossy lobe a Glossy BSDF (GGX) through the same normal map."""
-    from lightcuts_core import shader_nodes as sn
+    from lightcuts_core import node_programs as sn
     from lightcuts_core.textures import ImageTexture
     scene = testscenes.room_with_mixed_lights(n_omni=60, n_oriented=60, n_sun=8, n_sky=64, width=48, height=36)
     v = scene.tri_vertices

@@ -13,7 +13,7 @@ import os
 import numpy as np
 import pytest
 
-from lightcuts_core import brick, shader_nodes
+from lightcuts_core import brick, node_programs
 
 DATA = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "data", "cycles_noise_points.npz")
 
@@ -47,7 +47,7 @@ def test_node_program_op_gives_the_module_values():
             [case["Mortar Smooth"]], [case["Bias"]], [case["Brick Width"]], [case["Row Height"]]]
     params = {"offset": case["offset"], "offset_frequency": case["offset_frequency"], "squash": case["squash"],
               "squash_frequency": case["squash_frequency"]}
-    colour, fac = shader_nodes.OPS["tex_brick"].fn(type("Ctx", (), {"n": len(points)})(), args, params)
+    colour, fac = node_programs.OPS["tex_brick"].fn(type("Ctx", (), {"n": len(points)})(), args, params)
     want = _ours(case, points)
     np.testing.assert_array_equal(colour, want[0])
     np.testing.assert_array_equal(fac, want[1])

@@ -74,7 +74,7 @@ def test_sampled_albedo_matches_the_quadrature(rough, eta):
 def _principled_glass_terms(tint, rough, ior=1.45, base=(0.9, 0.6, 0.3)):
     """The Principled BSDF (Transmission 1, Specular Tint ``tint``) at three
     views of cosines MUS, through the front face."""
-    from lightcuts_core import shader_nodes as sn
+    from lightcuts_core import node_programs as sn
     ops = [sn.Op("principled", 0, [list(base), [0.0], [rough], [ior], [1.0], None, [0.5],
                                    list(tint), [1.0], [0.0, 0.0, 0.0], [0.0]])]
     k = len(MUS)

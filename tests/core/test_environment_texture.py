@@ -1,7 +1,7 @@
 """The Environment Texture on a surface (lightcuts_core.environment_texture,
 Cycles' svm_node_tex_environment): the projections by hand and against
 Cycles' forward mirror-ball map (mirrorball_to_direction, written out here),
-and the shader_nodes op looking up the texel a direction names. (Against
+and the node_programs op looking up the texel a direction names. (Against
 Cycles: the converter scene ``environment_texture``.)"""
 
 import math
@@ -9,7 +9,7 @@ import math
 import numpy as np
 
 from lightcuts_core import environment_texture as et
-from lightcuts_core import shader_nodes as sn
+from lightcuts_core import node_programs as sn
 from lightcuts_core.textures import ImageTexture
 
 

@@ -221,7 +221,7 @@ def test_smooth_glass_seen_in_a_rough_floor_is_blurred():
 def _glass_program(rough, distribution):
     """A white Glass BSDF of IOR 1.5, roughness ``rough``, ``distribution``
     "GGX" or "BECKMANN" (no multiscatter weight, as Cycles' Beckmann glass)."""
-    from lightcuts_core import shader_nodes as sn
+    from lightcuts_core import node_programs as sn
     return sn.Program([sn.Op("dielectric", 0, [[1.0, 1.0, 1.0], [1.5], None, [rough]],
                              {"reflect": True, "multiscatter": False, "distribution": distribution})], 1, 0).to_json()
 

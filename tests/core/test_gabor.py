@@ -13,7 +13,7 @@ import os
 import numpy as np
 import pytest
 
-from lightcuts_core import gabor, shader_nodes
+from lightcuts_core import gabor, node_programs
 
 DATA = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "data", "cycles_noise_points.npz")
 
@@ -60,7 +60,7 @@ def test_node_program_op_gives_the_module_values():
     case = CASES["3d_partial"]
     s = _settings(case)
     args = [points, [s[0]], [s[1]], [s[2]], [s[3]], list(s[4])]
-    got = shader_nodes.OPS["tex_gabor"].fn(type("Ctx", (), {"n": len(points)})(), args, {"dimensions": 3})
+    got = node_programs.OPS["tex_gabor"].fn(type("Ctx", (), {"n": len(points)})(), args, {"dimensions": 3})
     for g, w in zip(got, gabor.tex_gabor(points, *s)):
         np.testing.assert_array_equal(g, w)
 

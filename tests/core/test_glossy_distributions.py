@@ -20,7 +20,7 @@ import math
 import numpy as np
 import pytest
 
-from lightcuts_core import microfacet, shader_nodes as sn, testscenes
+from lightcuts_core import microfacet, node_programs as sn, testscenes
 from lightcuts_core.bounds import beckmann_d_bound
 from lightcuts_core.render import Renderer, RenderSettings
 from lightcuts_core.shading import ShadingPoints, eval_mg, ggx_mg, ggx_table

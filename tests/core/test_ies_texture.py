@@ -1,4 +1,4 @@
-"""The IES Texture on a surface (shader_nodes "tex_ies", Cycles'
+"""The IES Texture on a surface (node_programs "tex_ies", Cycles'
 svm_node_ies): Fac = Strength x the profile at the Vector's direction,
 normalised first (v = acos(-d_z), h = atan2(d_x, d_y) + pi); beyond the
 profile's last vertical angle 0. The profile's lookup itself is matched
@@ -9,7 +9,7 @@ import os
 
 import numpy as np
 
-from lightcuts_core import shader_nodes as sn
+from lightcuts_core import node_programs as sn
 from lightcuts_core.ies import load_ies
 
 HERE = os.path.dirname(os.path.abspath(__file__))

@@ -2,14 +2,14 @@
 svm_node_light_falloff) by hand: Quadratic s, Linear s L, Constant s L^2,
 each times L^2 / (smooth + L^2) for Smooth > 0; no ray (length 0): 0 but
 Quadratic without Smooth; an infinite length keeps the unsmoothed values
-(Cycles' isfinite test). Through the shader_nodes op: the ray length of
+(Cycles' isfinite test). Through the node_programs op: the ray length of
 the points' path state. (Against Cycles: the converter scene
 ``light_falloff``.)"""
 
 import numpy as np
 
 from lightcuts_core import path_state
-from lightcuts_core import shader_nodes as sn
+from lightcuts_core import node_programs as sn
 from lightcuts_core.light_falloff import light_falloff
 
 

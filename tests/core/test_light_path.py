@@ -1,4 +1,4 @@
-"""Light Path (shader_nodes 'light_path') under the path states of
+"""Light Path (node_programs 'light_path') under the path states of
 lightcuts_core/path_state.py, against the values Cycles 5.0's
 svm_node_light_path gives there (docs/MATERIALS.md, "Light Path: the ray
 kinds"): camera hit, a mirror bounce's hit, a shadow ray's second
@@ -7,23 +7,23 @@ transparent blocker, a mesh light's emission, a diffuse bounce's hit."""
 import numpy as np
 
 from lightcuts_core import path_state as ps
-from lightcuts_core import shader_nodes
+from lightcuts_core import node_programs
 
-OUT = shader_nodes.LIGHT_PATH_OUTPUTS
+OUT = node_programs.ops_input.LIGHT_PATH_OUTPUTS
 
 
 def _outputs(state):
     n = len(state)
-    prog = shader_nodes.Program([shader_nodes.Op("light_path", 0, [], {}),
-                                 shader_nodes.Op("bsdf_diffuse", len(OUT), [[0.5, 0.5, 0.5], None], {})],
+    prog = node_programs.Program([node_programs.Op("light_path", 0, [], {}),
+                                 node_programs.Op("bsdf_diffuse", len(OUT), [[0.5, 0.5, 0.5], None], {})],
                                 len(OUT) + 1, len(OUT)).check()
-    ctx = shader_nodes.Context(n, np.zeros((n, 3), np.float32), np.tile([[0, 0, 1.0]], (n, 1)).astype(np.float32),
+    ctx = node_programs.Context(n, np.zeros((n, 3), np.float32), np.tile([[0, 0, 1.0]], (n, 1)).astype(np.float32),
                                np.tile([[0, 0, 1.0]], (n, 1)).astype(np.float32),
                                np.tile([[0, 0, 1.0]], (n, 1)).astype(np.float32), None, lambda name: None,
                                path=state)
     regs = [None] * prog.n_registers
     for op in prog.ops[:1]:
-        for k, value in enumerate(shader_nodes.OPS[op.kind].fn(ctx, op.args, op.params)):
+        for k, value in enumerate(node_programs.OPS[op.kind].fn(ctx, op.args, op.params)):
             regs[op.out + k] = value
     return {name: np.asarray(regs[k], np.float32) for k, name in enumerate(OUT)}
 
@@ -65,7 +65,7 @@ def test_context_default_is_a_camera_ray_and_shifted_keeps_the_state():
     n = 2
     z = np.tile([[0, 0, 1.0]], (n, 1)).astype(np.float32)
     state = ps.PathState.shadow(n, transparent=np.array([0, 2]))
-    ctx = shader_nodes.Context(n, np.zeros((n, 3), np.float32), z, z, z, None, lambda name: None, path=state)
+    ctx = node_programs.Context(n, np.zeros((n, 3), np.float32), z, z, z, None, lambda name: None, path=state)
     assert ctx.shifted(np.zeros((n, 3), np.float32)).path is state
-    default = shader_nodes.Context(n, np.zeros((n, 3), np.float32), z, z, z, None, lambda name: None)
+    default = node_programs.Context(n, np.zeros((n, 3), np.float32), z, z, z, None, lambda name: None)
     assert (default.path.flags == ps.CAMERA).all() and default.path.ray_length is None

@@ -16,7 +16,7 @@ import math
 import numpy as np
 import pytest
 
-from lightcuts_core import microfacet, shader_nodes as sn, testscenes
+from lightcuts_core import microfacet, node_programs as sn, testscenes
 from lightcuts_core.bounds import NodeTable, error_bound, upper_bound_mg
 from lightcuts_core.render import Renderer, RenderSettings
 from lightcuts_core.shading import LUMINANCE, ShadingPoints, eval_mg, ggx_mg, ggx_table

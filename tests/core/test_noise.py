@@ -15,7 +15,7 @@ import os
 import numpy as np
 import pytest
 
-from lightcuts_core import noise, shader_nodes
+from lightcuts_core import noise, node_programs
 
 DATA = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "data", "cycles_noise_points.npz")
 
@@ -77,10 +77,10 @@ def test_node_program_op_reads_its_settings():
     registers and constants give the module's values."""
     case = CASES["ridged_3d"]
     points = ARRAYS["P"][:64]
-    op = shader_nodes.Op("tex_noise", 0, [[0.0, 0.0, 0.0], [0.0], [case["Scale"]], [case["Detail"]],
+    op = node_programs.Op("tex_noise", 0, [[0.0, 0.0, 0.0], [0.0], [case["Scale"]], [case["Detail"]],
                                           [case["Roughness"]], [2.0], [case["Offset"]], [case["Gain"]], [0.0]],
                          {"dimensions": 3, "type": case["type"], "normalize": True, "color": True})
-    fn = shader_nodes.OPS["tex_noise"].fn
+    fn = node_programs.OPS["tex_noise"].fn
     args = [points] + op.args[1:]
     fac, colour = fn(type("Ctx", (), {"n": len(points)})(), args, op.params)
     np.testing.assert_array_equal(colour, _ours(case, points)[1])

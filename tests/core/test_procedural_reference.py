@@ -12,7 +12,7 @@ coordinates."""
 import numpy as np
 import pytest
 
-from lightcuts_core import shader_nodes as sn
+from lightcuts_core import node_programs as sn
 from lightcuts_core import testscenes
 from lightcuts_core.textures import ImageTexture
 

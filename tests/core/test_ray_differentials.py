@@ -10,7 +10,7 @@ import math
 import numpy as np
 
 from lightcuts_core import ray_differentials as rd
-from lightcuts_core import shader_nodes as sn
+from lightcuts_core import node_programs as sn
 from lightcuts_core import testscenes
 
 

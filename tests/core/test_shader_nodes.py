@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from lightcuts_core import shader_nodes as sn
+from lightcuts_core import node_programs as sn
 from lightcuts_core import testscenes
 from lightcuts_core.scene import SceneError, face_normals, load_scene, save_scene
 from lightcuts_core.surface import SurfaceHit, evaluate_surface, gradient_table

@@ -211,7 +211,7 @@ def test_alpha_card_casts_a_transparent_shadow():
 
 
 def _principled_json(alpha, attributes=()):
-    from lightcuts_core import shader_nodes as sn
+    from lightcuts_core import node_programs as sn
     args = [[0.8, 0.2, 0.1], [0.0], [0.5], [1.5], [float(alpha)], None, [0.5], [1.0, 1.0, 1.0],
             [0.0], [0.0, 0.0, 0.0], [0.0]]
     return sn.Program([sn.Op("principled", 0, args)], 1, 0, list(attributes)).to_json()
@@ -433,7 +433,7 @@ def test_widened_lobes_stay_within_the_cut_bounds(block_cuts):
 
 def _glossy_program(colour, rough):
     """The node program JSON of a Glossy BSDF (a GGX lobe) of colour and roughness."""
-    from lightcuts_core import shader_nodes as sn
+    from lightcuts_core import node_programs as sn
     return sn.Program([sn.Op("bsdf_glossy", 0, [list(colour), [rough], None])], 1, 0).to_json()
 
 
@@ -503,7 +503,7 @@ def _glossy_room(lights=None):
     """The content (diffuse floor replaced by a roughness-0.35 Principled-like
     glossy floor: a diffuse base under a GGX coat) lit by the content's
     lights (or `lights`, Scene light fields), plus an alpha card and a mirror."""
-    from lightcuts_core import shader_nodes as sn
+    from lightcuts_core import node_programs as sn
     mats = [dict(diffuse=0.3, specular=1.0)] + CONTENT_MATS[1:] + [dict(specular=0.8, exponent=1e4)]
     quads = _content() + [(quad((0, 0, 1.5), (0, 6, 0), (0, 0, 3)), 3)]
     scene = make_scene(quads, mats, look_at((5.0, -3.5, 1.6), (1.0, 0.5, 0.3)), **(lights or CONTENT_LIGHTS))
@@ -607,8 +607,8 @@ def test_an_object_hidden_from_glossy_rays_is_gone_from_the_mirror():
 
 def _rough_glass_program(colour, rough, ior=1.5):
     """The node program JSON of a Glass BSDF of colour, roughness and IOR
-    (Multiscatter GGX: shader_nodes' dielectric op)."""
-    from lightcuts_core import shader_nodes as sn
+    (Multiscatter GGX: node_programs' dielectric op)."""
+    from lightcuts_core import node_programs as sn
     return sn.Program([sn.Op("dielectric", 0, [list(colour), [ior], None, [rough]],
                              {"reflect": True, "multiscatter": True})], 1, 0).to_json()
 
@@ -651,9 +651,9 @@ def test_lightcuts_at_error_zero_equals_the_reference_with_rough_glass(block_cut
 
 
 def _refraction_program(colour, rough, ior=1.5):
-    """The node program JSON of a Refraction BSDF (shader_nodes' dielectric
+    """The node program JSON of a Refraction BSDF (node_programs' dielectric
     op, reflect False; Blender's Refraction BSDF has no Multiscatter GGX)."""
-    from lightcuts_core import shader_nodes as sn
+    from lightcuts_core import node_programs as sn
     return sn.Program([sn.Op("dielectric", 0, [list(colour), [ior], None, [rough]],
                              {"reflect": False, "multiscatter": False})], 1, 0).to_json()
 

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from lightcuts_core import dielectric, microfacet
-from lightcuts_core import shader_nodes as sn
+from lightcuts_core import node_programs as sn
 
 MiB = float(1 << 20)
 

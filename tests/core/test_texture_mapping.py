@@ -14,7 +14,7 @@ import os
 import numpy as np
 import pytest
 
-from lightcuts_core import noise, shader_nodes, texture_mapping, voronoi
+from lightcuts_core import noise, node_programs, texture_mapping, voronoi
 
 DATA = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "data", "cycles_noise_points.npz")
 
@@ -38,7 +38,7 @@ def _texture(case, co):
         return voronoi.tex_voronoi(co, np.zeros(n, np.float32), inputs.get("Scale", 5.0), 0.0, 0.5, 2.0, 1.0, 0.5,
                                    1.0, 3, "F1", "EUCLIDEAN", False)[1]
     ctx = type("Ctx", (), {"n": n})()
-    return shader_nodes.OPS["tex_checker"].fn(ctx, [co, [0.8, 0.8, 0.8], [0.2, 0.2, 0.2], [inputs["Scale"]]], {})[0]
+    return node_programs.OPS["tex_checker"].fn(ctx, [co, [0.8, 0.8, 0.8], [0.2, 0.2, 0.2], [inputs["Scale"]]], {})[0]
 
 
 @pytest.mark.parametrize("name", sorted(CASES))

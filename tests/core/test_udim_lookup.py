@@ -1,11 +1,11 @@
-"""UDIM lookups (lightcuts_core.shader_nodes._udim_lookup): the tile of
+"""UDIM lookups (lightcuts_core.node_programs.ops_texture_image._udim_lookup): the tile of
 each UV as Cycles' svm_node_tex_image picks it, the lookup in that tile's
 texture at the UV less the tile's offset, and magenta outside every tile."""
 
 import numpy as np
 
 from lightcuts_core import textures
-from lightcuts_core.shader_nodes import TEX_IMAGE_MISSING, _udim_lookup
+from lightcuts_core.node_programs.ops_texture_image import TEX_IMAGE_MISSING, _udim_lookup
 
 
 def _tile(colour, n=4):

@@ -16,7 +16,7 @@ import os
 import numpy as np
 import pytest
 
-from lightcuts_core import shader_nodes, voronoi
+from lightcuts_core import node_programs, voronoi
 
 DATA = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "data", "cycles_noise_points.npz")
 OUTPUTS = {"Distance": 0, "Color": 1, "Position": 2, "W": 3, "Radius": 4}
@@ -71,6 +71,6 @@ def test_node_program_op_gives_the_module_outputs():
     args = [points, points[:, case["w"]], [case["Scale"]], [case["Detail"]], [0.5], [2.0], [1.0], [0.5],
             [case["Randomness"]]]
     params = {"dimensions": 4, "feature": case["feature"], "metric": "EUCLIDEAN", "normalize": False}
-    got = shader_nodes.OPS["tex_voronoi"].fn(type("Ctx", (), {"n": len(points)})(), args, params)
+    got = node_programs.OPS["tex_voronoi"].fn(type("Ctx", (), {"n": len(points)})(), args, params)
     for a, b in zip(got, _ours(case, points)):
         np.testing.assert_array_equal(a, b)

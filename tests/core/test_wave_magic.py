@@ -15,7 +15,7 @@ import os
 import numpy as np
 import pytest
 
-from lightcuts_core import magic, shader_nodes, wave
+from lightcuts_core import magic, node_programs, wave
 
 DATA = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "data", "cycles_noise_points.npz")
 
@@ -58,10 +58,10 @@ def test_node_program_ops_give_the_module_values():
     args = [points, [case["Scale"]], [case["Distortion"]], [case["Detail"]], [case["Detail Scale"]],
             [case["Detail Roughness"]], [0.0]]
     params = {"wave_type": "RINGS", "bands_direction": "X", "rings_direction": "Z", "profile": "SIN"}
-    colour, fac = shader_nodes.OPS["tex_wave"].fn(ctx, args, params)
+    colour, fac = node_programs.OPS["tex_wave"].fn(ctx, args, params)
     np.testing.assert_array_equal(fac, _wave(case, points))
     np.testing.assert_array_equal(colour, np.repeat(fac[:, None], 3, axis=1))
     case = MAGICS["depth_5"]
-    colour, fac = shader_nodes.OPS["tex_magic"].fn(ctx, [points, [case["Scale"]], [case["Distortion"]]],
+    colour, fac = node_programs.OPS["tex_magic"].fn(ctx, [points, [case["Scale"]], [case["Distortion"]]],
                                                    {"depth": 5})
     np.testing.assert_array_equal(colour, magic.tex_magic(points, case["Scale"], case["Distortion"], 5)[0])

@@ -1,4 +1,4 @@
-"""The Wireframe node in world units (shader_nodes "wireframe", Cycles'
+"""The Wireframe node in world units (node_programs "wireframe", Cycles'
 svm/wireframe.h): 1 within Size / 2 of any edge of the point's triangle
 (the distance to the edge's line, |e x d| / |e|), else 0; by hand on a
 right triangle, whose edges are x = 0, y = 0 and x + y = 2. (Against
@@ -6,7 +6,7 @@ Cycles: the converter scene ``wireframe``.)"""
 
 import numpy as np
 
-from lightcuts_core import shader_nodes as sn
+from lightcuts_core import node_programs as sn
 
 
 def _fac(points, size, triangles=True):

@@ -26,7 +26,7 @@ as the rows where the reference's floor is; see _floor_mask).
 --principled: the floor a Principled BSDF instead (Base Color 0.8, Metallic
 --metallic) of each distribution (MULTI_GGX, GGX); "multi" / "single" then
 force the engine's Principled lobes with / without their multiscatter
-weight (shader_nodes' "principled" op's params), whatever the node says.
+weight (node_programs' "principled" op's params), whatever the node says.
 """
 
 from __future__ import annotations
@@ -78,13 +78,13 @@ def _lightcuts(rough, distribution, multiscatter, glossy_samples, out):
     import bpy
     import lightcuts_addon.export.nodes as nodes
     from tools.bench.cycles_reference import read_rgb
-    from lightcuts_core import shader_nodes
+    from lightcuts_core import node_programs
     saved = dict(nodes.MULTISCATTER)
-    principled = shader_nodes.OPS["principled"]
+    principled = node_programs.OPS["principled"]
     if PRINCIPLED:
         def forced(ctx, args, p, fn=principled.fn):
             return fn(ctx, args, {**p, "multiscatter": multiscatter})
-        shader_nodes.OPS["principled"] = shader_nodes.OpDef(forced, principled.n_out)
+        node_programs.OPS["principled"] = node_programs.OpDef(forced, principled.n_out)
     else:
         nodes.MULTISCATTER[distribution] = multiscatter
     try:
@@ -101,7 +101,7 @@ def _lightcuts(rough, distribution, multiscatter, glossy_samples, out):
     finally:
         nodes.MULTISCATTER.clear()
         nodes.MULTISCATTER.update(saved)
-        shader_nodes.OPS["principled"] = principled
+        node_programs.OPS["principled"] = principled
     return read_rgb(out)
 
 

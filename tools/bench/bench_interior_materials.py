@@ -53,7 +53,7 @@ def plain_program(text, means):
     """A program's JSON with its image lookups as constants and its normal
     and bump maps as the interpolated normal (see the module docstring);
     returns (JSON, changed)."""
-    from lightcuts_core import shader_nodes as sn
+    from lightcuts_core import node_programs as sn
     prog = sn.Program.from_json(text)
     ops, changed = [], False
     for op in prog.ops:

@@ -1,7 +1,7 @@
 """The session-17 surface nodes' cost per hit: Environment Texture
 (lightcuts_core.environment_texture), Light Falloff (.light_falloff), the
 Sky Texture's Preetham model (.sky) and the IES Texture (.ies on a
-surface, the shader_nodes op), against an Image Texture lookup of the same
+surface, the node_programs op), against an Image Texture lookup of the same
 image (textures.lookup) for scale.
 
     .venv/bin/python -m tools.bench.bench_surface_nodes [--points N] [--repeat R]
@@ -18,7 +18,7 @@ import os
 
 import numpy as np
 
-from lightcuts_core import environment_texture, light_falloff, shader_nodes, sky, textures
+from lightcuts_core import environment_texture, light_falloff, node_programs, sky, textures
 from lightcuts_core.ies import load_ies
 from tools.bench.timers import best_interleaved
 
@@ -41,14 +41,14 @@ def main(argv=None):
     params = {"h_angles": profile.h_angles.tolist(), "v_angles": profile.v_angles.tolist(),
               "intensity": profile.intensity.tolist()}
     up = np.tile(np.array([[0, 0, 1.0]], np.float32), (args.points, 1))
-    ctx = shader_nodes.Context(args.points, up, up, up, up, None, lambda name: None)
+    ctx = node_programs.Context(args.points, up, up, up, up, None, lambda name: None)
     cases = {
         "Image Texture lookup (same image)": lambda: textures.lookup(tex, uv),
         "Environment, equirectangular": lambda: environment_texture.tex_environment(tex, d),
         "Environment, mirror ball": lambda: environment_texture.tex_environment(tex, d, "MIRROR_BALL"),
         "Light Falloff (Smooth 2)": lambda: light_falloff.light_falloff(np.float32(1.0), np.float32(2.0), length),
         "Sky Texture, Preetham": lambda: sky.sky_radiance_preetham(preetham, d),
-        "IES Texture (op, profile from params)": lambda: shader_nodes.OPS["tex_ies"].fn(ctx, [d, [1.0]], params),
+        "IES Texture (op, profile from params)": lambda: node_programs.OPS["tex_ies"].fn(ctx, [d, [1.0]], params),
     }
     best = best_interleaved(list(cases.values()), args.repeat)
     for name, t in zip(cases, best):

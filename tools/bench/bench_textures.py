@@ -42,7 +42,7 @@ import time
 import numpy as np
 
 from lightcuts_core import blockcuts, bounds
-from lightcuts_core import shader_nodes as sn
+from lightcuts_core import node_programs as sn
 from lightcuts_core import surface as surface_module
 from lightcuts_core import testscenes
 from lightcuts_core.render import Renderer, RenderSettings

@@ -14,7 +14,7 @@ import argparse
 import numpy as np
 
 from lightcuts_core import ray_differentials as rd
-from lightcuts_core import shader_nodes as sn
+from lightcuts_core import node_programs as sn
 from lightcuts_core import testscenes
 from lightcuts_core.camera import generate_rays
 from tools.bench.timers import best_interleaved
