@@ -13,7 +13,7 @@ light; direct light plus specular and glossy bounces, no diffuse bounce)
 with the floor's distribution and roughness set to each value, rendered by
 Cycles (--samples, pixel-centre sampling, cached in --ref-dir) and by the
 Lightcuts engine (spp 1, --glossy-samples) with the export's two mappings of
-a distribution (addon/export/nodes.MULTISCATTER): "multi" (the lobe of the
+a distribution (addon/export/nodes_shader.MULTISCATTER): "multi" (the lobe of the
 distribution times GGX's multiscatter weight, Multiscatter GGX as Cycles
 renders it) and "single" (the single-scattering lobe: GGX, or Beckmann and
 Ashikhmin-Shirley's own lobes, microfacet.py; as Cycles renders all but
@@ -76,17 +76,17 @@ def _cycles(rough, distribution, samples, path):
 
 def _lightcuts(rough, distribution, multiscatter, glossy_samples, out):
     import bpy
-    import lightcuts_addon.export.nodes as nodes
+    import lightcuts_addon.export.nodes_shader as nodes_shader
     from tools.bench.cycles_reference import read_rgb
     from lightcuts_core import node_programs
-    saved = dict(nodes.MULTISCATTER)
+    saved = dict(nodes_shader.MULTISCATTER)
     principled = node_programs.OPS["principled"]
     if PRINCIPLED:
         def forced(ctx, args, p, fn=principled.fn):
             return fn(ctx, args, {**p, "multiscatter": multiscatter})
         node_programs.OPS["principled"] = node_programs.OpDef(forced, principled.n_out)
     else:
-        nodes.MULTISCATTER[distribution] = multiscatter
+        nodes_shader.MULTISCATTER[distribution] = multiscatter
     try:
         scene = _scene(rough, distribution)
         scene.render.engine = "LIGHTCUTS"
@@ -99,8 +99,8 @@ def _lightcuts(rough, distribution, multiscatter, glossy_samples, out):
         scene.render.filepath = out
         bpy.ops.render.render(write_still=True)
     finally:
-        nodes.MULTISCATTER.clear()
-        nodes.MULTISCATTER.update(saved)
+        nodes_shader.MULTISCATTER.clear()
+        nodes_shader.MULTISCATTER.update(saved)
         node_programs.OPS["principled"] = principled
     return read_rgb(out)
 
