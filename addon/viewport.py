@@ -32,12 +32,23 @@ How it works (``LightcutsRenderEngine.view_update`` / ``view_draw`` call
   It needs a GPU context: it cannot run in the headless tests, and has not
   been run on this project's machines (no display); everything it is given
   is tested below it.
+- A part that fails to export with an ExportError (no lights, nothing to
+  render, an invalid scene) shows its message in the status bar. Any other
+  exception is a bug or a datablock the export does not expect: it is
+  caught per part (``exporting``), its traceback printed to the console,
+  and the status bar names what was being exported (the object, material,
+  lights or world) and the exception; the cached export is dropped, so the
+  next update exports everything again, and the image stays the last one
+  rendered.
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
+import sys
+import traceback
 
 import numpy as np
 
@@ -196,6 +207,50 @@ def camera_frame_corners(scene, camera_object) -> np.ndarray:
 
 
 # -- the cached export -----------------------------------------------------------
+class ViewportExportFailed(ExportError):
+    """An exception other than ExportError while the viewport exported a
+    part of the scene; the message names the part (``exporting``)."""
+
+
+@contextlib.contextmanager
+def exporting(part):
+    """Run an export step of ``part`` (a string, or a callable giving it
+    once something failed, e.g. the object being exported): ExportError
+    passes as it is; any other exception prints its traceback to the
+    console and becomes ViewportExportFailed naming the part."""
+    try:
+        yield
+    except ExportError:
+        raise
+    except Exception as exc:  # (a bug or an unexpected datablock: reported, never dropped)
+        what = part() if callable(part) else part
+        print(f"Lightcuts viewport: exporting {what} failed:", file=sys.stderr)
+        traceback.print_exc()
+        raise ViewportExportFailed(f"exporting {what} failed: {type(exc).__name__}: {exc} "
+                                   "(traceback in the console)") from exc
+
+
+class _Tracking:
+    """A depsgraph whose object_instances remember the object being
+    exported (``current``), for the message of a failed export; every other
+    attribute is the depsgraph's."""
+
+    def __init__(self, depsgraph):
+        self._depsgraph, self.current = depsgraph, None
+
+    def __getattr__(self, name):
+        return getattr(self._depsgraph, name)
+
+    @property
+    def object_instances(self):
+        for inst in self._depsgraph.object_instances:
+            self.current = inst.object.name
+            yield inst
+
+    def what(self) -> str:
+        return f"object '{self.current}'" if self.current is not None else "the geometry"
+
+
 class _RecordingTable(MaterialTable):
     """A MaterialTable that remembers its materials in index order (so the
     materials can be converted again without touching the triangles)."""
@@ -291,12 +346,14 @@ class ViewportExport:
             kinds.add('emission')
         if 'emission' in kinds:
             d, s, e, names = self._material_arrays
-            self._emitters, self._emission_warnings = export_emission(
-                self.tri_vertices, self.tri_material, self._emission, names, budgets[1], budgets[2])
+            with exporting("the emissive surfaces' lights"):
+                self._emitters, self._emission_warnings = export_emission(
+                    self.tri_vertices, self.tri_material, self._emission, names, budgets[1], budgets[2])
         if 'lights' in kinds:
             self._export_lights(depsgraph)
         from .export import linking
-        self._set_inputs = linking.set_inputs(depsgraph)   # (light sets: Ray Visibility, linking, holdout)
+        with exporting("the light linking and Ray Visibility"):
+            self._set_inputs = linking.set_inputs(depsgraph)   # (light sets: Ray Visibility, linking, holdout)
         self.warnings = (self._mesh_warnings + self._material_warnings + self._light_warnings
                          + self._emission_warnings)
         for k in ('materials', 'lights'):
@@ -305,7 +362,9 @@ class ViewportExport:
 
     def _export_geometry(self, depsgraph):
         table = _RecordingTable()
-        meshes = export_meshes(depsgraph, table)
+        tracking = _Tracking(depsgraph)
+        with exporting(tracking.what):
+            meshes = export_meshes(tracking, table)
         if meshes.tri_vertices.shape[0] == 0:
             raise ExportError("Nothing to render: the scene has no visible mesh, curve, text or "
                               "metaball geometry")
@@ -340,7 +399,9 @@ class ViewportExport:
         if any(n != 1 for n in drawn.values()):
             return False
         n_materials = len(self._table.infos)
-        part = export_meshes(_OnlyObjects(depsgraph, set(names)), self._table)
+        with exporting(lambda: "the moved object" + ("s " if len(names) > 1 else " ")
+                       + ", ".join(f"'{n}'" for n in sorted(names))):
+            part = export_meshes(_OnlyObjects(depsgraph, set(names)), self._table)
         if len(self._table.infos) != n_materials or part.tri_object is None or part.attributes:
             return False
         remap = np.array([index[n] for n in part.object_names], np.int32)
@@ -372,7 +433,8 @@ class ViewportExport:
             material = bpy.data.materials.get(name)
             if material is None:
                 return False
-            table.index(material.evaluated_get(depsgraph))
+            with exporting(f"material '{name}'"):
+                table.index(material.evaluated_get(depsgraph))
         if table.attributes() != self._attributes:
             return False  # the materials read other mesh attributes: export the geometry again
         table.order = self._material_order
@@ -383,8 +445,13 @@ class ViewportExport:
         from .export import lights as lights_module
         from .export import world as world_module
         budget, _, seed = self._budgets
-        self._lights, warnings = lights_module.export_lights(depsgraph, budget, seed)
-        self._world_color, self._world, world_warnings = world_module.export_world(depsgraph, budget, seed)
+        tracking = _Tracking(depsgraph)
+        with exporting(lambda: "the lights" + ("" if tracking.current is None
+                                                     else f" (at object '{tracking.current}')")):
+            self._lights, warnings = lights_module.export_lights(tracking, budget, seed)
+        world = getattr(depsgraph.scene, "world", None)
+        with exporting(f"world '{world.name}'" if world is not None else "the world"):
+            self._world_color, self._world, world_warnings = world_module.export_world(depsgraph, budget, seed)
         self._light_warnings = list(warnings) + list(world_warnings)
 
     def scene(self, camera: dict) -> Scene:
@@ -429,6 +496,9 @@ class _OnlyObjects:
 
     def __init__(self, depsgraph, names):
         self._depsgraph, self._names = depsgraph, names
+
+    def __getattr__(self, name):  # (the scene, for Particle Info's frame; the rest as the depsgraph's)
+        return getattr(self._depsgraph, name)
 
     @property
     def object_instances(self):
@@ -482,8 +552,13 @@ class ViewportState:
                 kinds = classify_updates(depsgraph.updates if updates is None else updates, moved)
                 kinds = (self.export.refresh(depsgraph, props, kinds - {'settings'}, moved)
                          if kinds else set())
-            settings = viewport_settings(props)
+            with exporting("the Lightcuts settings"):
+                settings = viewport_settings(props)
             self.error = None
+        except ViewportExportFailed as exc:
+            self.error = str(exc)
+            self.export = None   # (possibly half updated: the next update exports everything)
+            return
         except ExportError as exc:
             self.error = str(exc)
             return
@@ -508,7 +583,8 @@ class ViewportState:
 
     def _push_scene(self, geometry: bool):
         try:
-            scene = self.export.scene(self.view.camera())
+            with exporting("the scene of this view"):
+                scene = self.export.scene(self.view.camera())
         except ExportError as exc:
             self.error = str(exc)
             return

@@ -386,6 +386,66 @@ def test_view_change_restarts_and_errors_are_shown(addon, empty_scene):
         vp.close()
 
 
+@pytest.mark.parametrize("where", ["moved object", "material", "full export"])
+def test_an_unexpected_exception_in_a_partial_export_is_reported(addon, empty_scene, monkeypatch, capsys, where):
+    """A bug in a (partial) export is not dropped: the status names what
+    was being exported and the exception, the traceback is on the console,
+    and once the bug is gone the next update exports everything again and
+    renders what F12's export gives."""
+    import lightcuts_addon.viewport as viewport
+    from lightcuts_addon.export import materials
+    floor, box = _room(empty_scene)
+    vp = _Viewport(empty_scene)
+    try:
+        vp.final()
+        assert vp.state.error is None
+        export_meshes, index = viewport.export_meshes, materials.MaterialTable.index
+
+        def broken_meshes(depsgraph, table, *args, **kwargs):
+            if where == "full export" or isinstance(depsgraph, viewport._OnlyObjects):
+                for inst in depsgraph.object_instances:
+                    if inst.object.name == "Box":
+                        raise AttributeError("'Object' object has no attribute 'made_up'")
+            return export_meshes(depsgraph, table, *args, **kwargs)
+
+        def broken_index(self, material):
+            if material is not None and material.name == "BoxMat":
+                raise AttributeError("'Material' object has no attribute 'made_up'")
+            return index(self, material)
+
+        monkeypatch.setattr(viewport, "export_meshes", broken_meshes)
+        monkeypatch.setattr(materials.MaterialTable, "index", broken_index)
+        capsys.readouterr()
+        if where == "material":
+            bpy.data.materials["BoxMat"].node_tree.nodes["Diffuse BSDF"].inputs["Color"].default_value = (
+                0.1, 0.9, 0.1, 1.0)
+            expected = "exporting material 'BoxMat' failed: AttributeError"
+        elif where == "moved object":
+            box.location.x += 0.5
+            expected = "exporting the moved object 'Box' failed: AttributeError"
+        else:
+            box.data.vertices[0].co.z -= 0.2          # a mesh edit: the full export
+            box.data.update()
+            expected = "exporting object 'Box' failed: AttributeError"
+        bpy.context.evaluated_depsgraph_get().update()
+        err = capsys.readouterr().err
+        assert vp.state.error is not None and expected in vp.state.error, vp.state.error
+        assert "made_up" in vp.state.error and expected in vp.state.status()
+        assert f"Lightcuts viewport: {expected.split(' failed')[0]} failed" in err
+        assert "Traceback (most recent call last)" in err and "AttributeError" in err, err
+        assert vp.state.export is None                  # (half updated: dropped)
+
+        monkeypatch.undo()                              # the bug fixed: the next edit recovers
+        floor.location.z += 0.0                        # (any update)
+        box.location.x += 0.1
+        bpy.context.evaluated_depsgraph_get().update()
+        assert vp.state.error is None and vp.state.export is not None
+        recovered = vp.final()
+        np.testing.assert_array_equal(recovered.image[..., :3], _expected(vp))
+    finally:
+        vp.close()
+
+
 def test_viewport_settings(addon, empty_scene):
     from lightcuts_addon.engine import make_settings
     from lightcuts_addon.viewport import viewport_settings
