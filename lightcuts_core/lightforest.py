@@ -99,7 +99,10 @@ class LightForest:
     _intensity64: np.ndarray | None = dataclasses.field(default=None, init=False, repr=False, compare=False)
 
     @classmethod
-    def build(cls, scene, seed: int = 0) -> "LightForest":
+    def build(cls, scene, seed: int = 0, cancel=None) -> "LightForest":
+        """The forest of ``scene``'s lights (and VPLs). cancel: a callback
+        checked before each tree and within each tree's build
+        (lighttree.build_light_tree); True raises cancel.Cancelled."""
         t0 = time.perf_counter()
         diag = max(scene.diagonal(), 1e-6)
         v0 = scene.vpl_start  # oriented lights [v0, N) are VPLs: their own tree
@@ -120,7 +123,8 @@ class LightForest:
             if position.shape[0] == 0:
                 continue
             tree = build_light_tree(kind, position, intensity, normal=normal,
-                                    seed=seed + k + 3 * group + 7 * light_set, scene_diagonal=diag)
+                                    seed=seed + k + 3 * group + 7 * light_set, scene_diagonal=diag,
+                                    cancel=cancel)
             if kind == "omni" and index is None:
                 omni_tree = tree   # (with several omni trees: none, fullvisibility's spot test is skipped)
             n_nodes = tree.node_rep.shape[0]

@@ -45,6 +45,7 @@ import dataclasses
 
 import numpy as np
 
+from .cancel import check as check_cancel
 from .scene import LIGHT_KINDS
 from .shading import LUMINANCE64
 
@@ -326,7 +327,7 @@ def _empty_tree(kind: str) -> LightTree:
 def build_light_tree(kind, position, intensity, normal=None, seed=0,
                      scene_diagonal=1.0, radius=DEFAULT_RADIUS,
                      full_search=DEFAULT_FULL_SEARCH, merge_quantile=DEFAULT_MERGE_QUANTILE,
-                     stats=None) -> LightTree:
+                     stats=None, cancel=None) -> LightTree:
     """Build the light tree of one light group.
 
     kind: "omni", "oriented" or "directional".
@@ -342,6 +343,11 @@ def build_light_tree(kind, position, intensity, normal=None, seed=0,
     merge_quantile: only mutual pairs with a metric at most this quantile of
         the nearest-neighbour metrics merge in an iteration (None: all).
     stats: optional dict, receives "iterations".
+    cancel: a callback (cancel.check) checked before every iteration and
+        every window offset's pass (one vectorised step over the clusters
+        left: at most about a second at 4M lights), so Esc / SIGTERM does
+        not wait for a tree over millions of VPLs; True raises
+        cancel.Cancelled. It draws no random number: the tree is the same.
 
     Returns a LightTree with K = 2N - 1 nodes; N = 0 gives an empty tree
     (K = 0), N = 1 a single leaf root. Raises ValueError on bad input.
@@ -416,6 +422,7 @@ def build_light_tree(kind, position, intensity, normal=None, seed=0,
     next_id = n
     n_iter = 0
     while a_id.shape[0] > 1:
+        check_cancel(cancel)
         n_iter += 1
         m = a_id.shape[0]
         best = np.full(m, np.inf)
@@ -440,6 +447,7 @@ def build_light_tree(kind, position, intensity, normal=None, seed=0,
             # Nearest neighbour within the window, one pass per offset r: the
             # metric of merging cluster i with i + r serves both i and i + r.
             for r in range(1, min(radius, m - 1) + 1):
+                check_cancel(cancel)
                 d = _pair_metric(a_min[:, :-r], a_max[:, :-r], a_w[:-r],
                                  a_min[:, r:], a_max[:, r:], a_w[r:],
                                  a_axis[:, :-r] if oriented else None,

@@ -653,7 +653,8 @@ class Renderer:
     def light_setup(self, settings: "RenderSettings", cancel=None) -> LightSetup:
         """The direct lights, or (settings.indirect) the lights plus VPLs
         traced once per (count, bounces, clamp, seed) and kept. cancel:
-        checked while the VPLs are traced (raises cancel.Cancelled)."""
+        checked while the VPLs are traced and their forest is built
+        (raises cancel.Cancelled)."""
         if not settings.indirect:
             return self._setups[None]
         n_vpl = settings.vpl_count or max(8 * self.scene.n_lights, MIN_AUTO_VPLS)
@@ -673,7 +674,7 @@ class Renderer:
                 # points' VPL tree is the one over every VPL
                 scene = (with_vpls(self.scene, vpls, clamp, settings.indirect_bounces if compensated else None)
                          if len(vpls) else self.scene)
-                forest = LightForest.build(scene, seed=self.seed) if len(vpls) else self.forest
+                forest = LightForest.build(scene, seed=self.seed, cancel=cancel) if len(vpls) else self.forest
             self._setups[key] = LightSetup(scene, forest, vpls)
         return self._setups[key]
 
