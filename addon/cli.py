@@ -527,13 +527,23 @@ def _shut_down() -> None:
     try:
         from lightcuts_core.workers import close_shared_pool
         close_shared_pool()
-    except Exception:
-        pass
+    except Exception as exc:  # (the frames are written: said, not fatal)
+        _shut_down_warning("stopping the worker processes", exc)
     try:
         import lightcuts_addon
-        lightcuts_addon.unregister()
-    except Exception:  # (not registered: an early error)
-        pass
+        lightcuts_addon.unregister()   # (not registered, an early error: returns at once)
+    except Exception as exc:
+        _shut_down_warning("unregistering the add-on", exc)
+
+
+def _shut_down_warning(what: str, exc: Exception) -> None:
+    """One line on stderr for a failure after the frames: nothing is lost,
+    the exit code stays the frames' (LIGHTCUTS_DEBUG=1: the traceback)."""
+    print(f"lightcuts-render: warning: at exit, {what} failed: {type(exc).__name__}: {exc}",
+          file=sys.stderr, flush=True)
+    if os.environ.get("LIGHTCUTS_DEBUG"):
+        import traceback
+        traceback.print_exception(exc)
 
 
 if __name__ == "__main__":

@@ -614,7 +614,8 @@ class ViewportState:
         if self.error:
             return f"Lightcuts | {self.error}"
         if self.session is not None and self.session.error is not None:
-            return f"Lightcuts | render failed: {self.session.error}"
+            e = self.session.error
+            return f"Lightcuts | render failed: {type(e).__name__}: {e} (traceback in the console)"
         p = self.latest
         if p is None:
             return "Lightcuts | rendering"

@@ -50,6 +50,7 @@ from __future__ import annotations
 import atexit
 import dataclasses
 import os
+import sys
 import threading
 import time
 import uuid
@@ -172,9 +173,16 @@ def close_clients() -> None:
                 client.close()
                 if cluster is not None:
                     cluster.close()
-            except Exception:  # pragma: no cover - best effort at exit
-                pass
+            except Exception as exc:  # pragma: no cover - best effort at exit, said
+                cleanup_failed("closing the Dask client or local cluster at exit", exc)
         _CLIENTS.clear()
+
+
+def cleanup_failed(what: str, exc: BaseException) -> None:
+    """One line on stderr for a best-effort clean-up that failed (the
+    cluster gone meanwhile, a closed connection): the render's result does
+    not depend on it, but it is said, not dropped."""
+    print(f"lightcuts: warning: {what} failed: {type(exc).__name__}: {exc}", file=sys.stderr, flush=True)
 
 
 atexit.register(close_clients)
@@ -401,8 +409,8 @@ class ClusterPool:
             try:
                 client.cancel([setup_future], force=True)
                 client.run(drop_worker_state)
-            except Exception:
-                pass
+            except Exception as exc:  # (the cluster gone meanwhile: nothing of the render lost)
+                cleanup_failed(f"releasing the render's set-up on the cluster {self.scheduler}", exc)
 
     def _cancel(self, futures, prefix: str) -> None:
         self.stats.add_cancel(cancel_futures(self.client, futures, prefix))
@@ -438,8 +446,8 @@ def cancel_futures(client, futures, prefix: str) -> dict:
         if busy:
             client.run(_exit_worker, workers=busy, wait=False)
             stats.workers_restarted = len(busy)
-    except Exception:  # (a cluster gone meanwhile has nothing left to cancel)
-        pass
+    except Exception as exc:  # (a cluster gone meanwhile has nothing left to cancel)
+        cleanup_failed("cancelling the render's tiles on the cluster", exc)
     stats.cancel_seconds = time.monotonic() - t0
     return stats
 

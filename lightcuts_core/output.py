@@ -164,6 +164,22 @@ def verify_image(path: str, width: int | None, height: int | None, nchannels: in
         inp.close()
 
 
+def copy_image(source: str | os.PathLike, path: str | os.PathLike) -> None:
+    """Copy the image file ``source`` (e.g. one Blender's writer saved in a
+    scratch folder) to ``path`` through a temporary file beside it, read
+    back in full (verify_image: Blender says 'Saved' for a truncated file)
+    before the rename: OutputError, the previous file at ``path`` intact,
+    when the source or the copy is incomplete or cannot be written."""
+    import shutil
+    target = os.fspath(path)
+    with atomic_path(target) as tmp:
+        try:
+            shutil.copyfile(source, tmp)
+        except OSError as exc:
+            raise OutputError(f"cannot write {target}: {exc.strerror or exc}") from None
+        verify_image(tmp, None, None, target=target)
+
+
 def _write_pixels(path: str, spec, pixels, target: str) -> None:
     oiio = _oiio()
     out = oiio.ImageOutput.create(path)

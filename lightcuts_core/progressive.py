@@ -50,8 +50,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 import threading
 import time
+import traceback
 from typing import Callable
 
 import numpy as np
@@ -332,6 +334,10 @@ class ProgressiveSession:
                         self._rendered = generation
         except BaseException as exc:  # reported through .error; the viewport shows it
             self.error = exc
+            # (the session's thread: its traceback to the console, as the
+            # viewport's status bar has room for one line)
+            print(f"Lightcuts viewport: the render failed: {type(exc).__name__}: {exc}", file=sys.stderr)
+            traceback.print_exc()
         finally:
             if renderer is not None:
                 renderer.close()

@@ -254,7 +254,7 @@ class Tracer:
     def __del__(self):  # pragma: no cover - best effort
         try:
             self.close()
-        except Exception:
+        except (AttributeError, TypeError):  # (interpreter teardown: attributes or globals gone)
             pass
 
     # -- batching -----------------------------------------------------------

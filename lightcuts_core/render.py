@@ -1139,6 +1139,7 @@ class Renderer:
         if in_workers:
             try:
                 remaining = self._run_in_workers(settings, tile_setup, tile_task, n_tiles, tile_done, should_stop)
+                result.warnings.extend(getattr(self.tile_runner, "notes", ()))   # (e.g. no shared memory)
             except _workers.WorkerError as exc:
                 remaining = getattr(exc, "unfinished", remaining)
                 in_workers = False

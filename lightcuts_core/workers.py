@@ -176,12 +176,13 @@ def shade_tile_counted(setup: WorkerSetup, tracer, task: TileTask):
     return result
 
 
-def pickle_setup(setup: WorkerSetup, shared: bool | None = None):
+def pickle_setup(setup: WorkerSetup, shared: bool | None = None, notes: list | None = None):
     """(message, SharedPickle or None): the set-up message for every worker,
     pickled once, its large arrays in a shared block when `shared` (default
     SHARE_MEMORY) and the block can be made, else by value. The caller
     closes the SharedPickle after the render. WorkerError when the set-up
-    cannot be pickled."""
+    cannot be pickled. notes: receives the warning when the shared block
+    could not be made (the set-up then goes by value, a copy per worker)."""
     from . import shared_arrays
     shared = SHARE_MEMORY if shared is None else shared
     try:
@@ -192,12 +193,14 @@ def pickle_setup(setup: WorkerSetup, shared: bool | None = None):
                     setup = dataclasses.replace(setup, tri_corners=corner_indices(setup.scene.tri_vertices.shape[0]))
                 packed = shared_arrays.SharedPickle(setup)
                 return ("setup", packed.payload), packed
-            except Exception:   # noqa: BLE001
+            except Exception as exc:   # noqa: BLE001
                 # No room in /dev/shm, no shared memory here, a resource
                 # tracker that cannot start (an embedding application):
-                # a copy per worker. (A set-up that cannot be pickled fails
-                # again below, as a WorkerError.)
-                pass
+                # a copy per worker, said. (A set-up that cannot be pickled
+                # fails again below, as a WorkerError.)
+                if notes is not None:
+                    notes.append("The worker processes received a copy of the scene each, not one in shared "
+                                 f"memory: {type(exc).__name__}: {exc}")
         return ("setup", pickle.dumps(setup, protocol=pickle.HIGHEST_PROTOCOL)), None
     except (pickle.PicklingError, TypeError, AttributeError) as exc:
         raise WorkerError(f"the setup cannot be sent to a worker process: {exc}") from exc
@@ -348,6 +351,7 @@ class WorkerPool:
         self.events: queue.Queue = queue.Queue()
         self.workers: list = []
         self._busy = threading.Lock()  # one render's tiles at a time (renders in threads wait)
+        self.notes: list = []          # the last render's warnings (pickle_setup)
         try:
             self.workers = [_Worker(i, self.events) for i in range(self.size)]
             ready = set()
@@ -426,7 +430,8 @@ class WorkerPool:
         try:
             # (pickled once; its large arrays in one shared block, which every
             # worker maps: no copy per worker)
-            message, packed = pickle_setup(setup)
+            self.notes = []     # (this render's warnings: read by the render after run)
+            message, packed = pickle_setup(setup, notes=self.notes)
             for w in self.workers:
                 w.send(message)
             del message

@@ -15,7 +15,6 @@ alpha shows which pixels Cycles traced.
 from __future__ import annotations
 
 import os
-import shutil
 import sys
 import tempfile
 
@@ -24,6 +23,7 @@ sys.path.insert(0, HERE)
 sys.path[:0] = [os.path.join(HERE, "..", ".."), os.path.join(HERE, "..", "addon")]  # (run as a script)
 
 import bpy  # noqa: E402
+from lightcuts_core.output import copy_image  # noqa: E402
 
 import matched_scenes  # noqa: E402
 import pano_scenes  # noqa: E402
@@ -46,7 +46,7 @@ def render(kind, samples, transparent, out, seed=1, dof=False):
         path = os.path.join(tmp, "out.exr")
         scene.render.filepath = path
         bpy.ops.render.render(write_still=True)
-        shutil.copyfile(path, out)
+        copy_image(path, out)   # (temporary file, read back, renamed)
     print(f"{kind} ({samples} samples): {os.path.getsize(out)} bytes -> {out}")
 
 

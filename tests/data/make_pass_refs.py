@@ -13,7 +13,6 @@ Written as Blender's multilayer EXR, tests/data/cycles_passes_<camera>.exr.
 from __future__ import annotations
 
 import os
-import shutil
 import sys
 import tempfile
 
@@ -22,6 +21,7 @@ sys.path.insert(0, HERE)
 sys.path[:0] = [os.path.join(HERE, "..", ".."), os.path.join(HERE, "..", "addon")]  # (run as a script)
 
 import bpy  # noqa: E402
+from lightcuts_core.output import copy_image  # noqa: E402
 
 import matched_scenes  # noqa: E402
 import pass_scenes  # noqa: E402
@@ -41,7 +41,7 @@ def main():
             scene.render.filepath = path
             bpy.ops.render.render(write_still=True)
             out = os.path.join(HERE, f"cycles_passes_{camera.lower()}.exr")
-            shutil.copyfile(path, out)
+            copy_image(path, out)   # (temporary file, read back, renamed)
             print(f"{camera}: {os.path.getsize(out)} bytes -> {out}")
 
 
