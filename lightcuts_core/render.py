@@ -1139,7 +1139,8 @@ class Renderer:
         if in_workers:
             try:
                 remaining = self._run_in_workers(settings, tile_setup, tile_task, n_tiles, tile_done, should_stop)
-                result.warnings.extend(getattr(self.tile_runner, "notes", ()))   # (e.g. no shared memory)
+                if not self._blocks.warning:    # (its "held in private memory" says it already)
+                    result.warnings.extend(getattr(self.tile_runner, "notes", ()))   # (no shared memory)
             except _workers.WorkerError as exc:
                 remaining = getattr(exc, "unfinished", remaining)
                 in_workers = False
