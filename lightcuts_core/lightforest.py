@@ -21,6 +21,7 @@ import time
 import numpy as np
 
 from . import bounds as _bounds
+from .cancel import check as check_cancel
 from .lighttree import _cone_cos_float32, _cone_union, build_light_tree, node_spot_cones
 from .scene import LIGHT_KINDS
 from .shading import LUMINANCE
@@ -122,6 +123,7 @@ class LightForest:
             kind = LIGHT_KINDS[k]
             if position.shape[0] == 0:
                 continue
+            check_cancel(cancel)
             tree = build_light_tree(kind, position, intensity, normal=normal,
                                     seed=seed + k + 3 * group + 7 * light_set, scene_diagonal=diag,
                                     cancel=cancel)
@@ -148,6 +150,7 @@ class LightForest:
             offset += n_nodes
         if not parts:
             raise ValueError("the scene has no lights")
+        check_cancel(cancel)
         cat = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
         for key in ("bbox_min", "bbox_max", "cone_axis", "cone_cos", "intensity"):
             cat[key] = np.ascontiguousarray(cat[key], np.float32)
@@ -172,7 +175,9 @@ class LightForest:
                      vpl_min_d2=vpl_min_d2, directional_widen=widen,
                      n_light_groups=rules.n_groups if rules is not None else 0, **cat)
         from .sphere_lights import node_soft_balls
+        check_cancel(cancel)
         forest.soft_ball = node_soft_balls(forest, scene)
+        check_cancel(cancel)
         forest.spot_cone = _spot_cone(forest, scene)
         forest.build_seconds = time.perf_counter() - t0
         return forest

@@ -343,9 +343,9 @@ def build_light_tree(kind, position, intensity, normal=None, seed=0,
     merge_quantile: only mutual pairs with a metric at most this quantile of
         the nearest-neighbour metrics merge in an iteration (None: all).
     stats: optional dict, receives "iterations".
-    cancel: a callback (cancel.check) checked before every iteration and
-        every window offset's pass (one vectorised step over the clusters
-        left: at most about a second at 4M lights), so Esc / SIGTERM does
+    cancel: a callback (cancel.check) checked before every iteration,
+        every window offset's pass and between the steps of each merge (each
+        one vectorised step over the clusters left), so Esc / SIGTERM does
         not wait for a tree over millions of VPLs; True raises
         cancel.Cancelled. It draws no random number: the tree is the same.
 
@@ -409,7 +409,9 @@ def build_light_tree(kind, position, intensity, normal=None, seed=0,
 
     # Active clusters, in Morton order of the light positions. Structure of
     # arrays (3, M) for the boxes and axes: one contiguous row per coordinate.
+    check_cancel(cancel)
     order = np.argsort(_morton3_30(position), kind="stable")
+    check_cancel(cancel)
     a_id = order.astype(np.int64)
     a_min = np.ascontiguousarray(pos32[order].T)  # (3, M) float32
     a_max = a_min.copy()
@@ -458,6 +460,7 @@ def build_light_tree(kind, position, intensity, normal=None, seed=0,
                 _update_nearest(best[r:], nn[r:], d, idx[:-r], a_id, np.s_[r:])
 
         # Mutual nearest neighbours merge; the merged node takes the left slot.
+        check_cancel(cancel)
         mutual = nn[nn] == idx
         if merge_quantile is not None and m > full_search:
             mutual &= best <= np.quantile(best, merge_quantile)
@@ -472,6 +475,7 @@ def build_light_tree(kind, position, intensity, normal=None, seed=0,
         else:
             ri = nn[li]
         nb = li.shape[0]
+        check_cancel(cancel)
         new_id = np.arange(next_id, next_id + nb)
         next_id += nb
 
@@ -490,6 +494,7 @@ def build_light_tree(kind, position, intensity, normal=None, seed=0,
         left[new_id] = id_l
         right[new_id] = id_r
         if oriented:
+            check_cancel(cancel)
             new_axis, new_angle = _cone_union(a_axis[:, li].T, a_angle[li],
                                               a_axis[:, ri].T, a_angle[ri])
             cone_axis[new_id] = new_axis
@@ -499,6 +504,7 @@ def build_light_tree(kind, position, intensity, normal=None, seed=0,
         a_min[:, li] = new_min
         a_max[:, li] = new_max
         a_w[li] = new_w
+        check_cancel(cancel)
         keep = np.ones(m, bool)
         keep[ri] = False
         a_id, a_min, a_max, a_w = a_id[keep], a_min[:, keep], a_max[:, keep], a_w[keep]
@@ -507,6 +513,7 @@ def build_light_tree(kind, position, intensity, normal=None, seed=0,
             a_angle[li] = new_angle
             a_axis, a_angle = a_axis[:, keep], a_angle[keep]
     assert next_id == k
+    check_cancel(cancel)
     if stats is not None:
         stats["iterations"] = n_iter
 

@@ -122,7 +122,7 @@ def child(args):
 
 
 def sigterm(args):
-    for which in ("earlier", "current"):
+    for which in args.builders:
         proc = subprocess.Popen([sys.executable, os.path.abspath(__file__), "child", "--rev", args.rev,
                                  "--vpls", str(args.vpls), "--which", which],
                                 stdout=subprocess.PIPE, text=True)
@@ -150,6 +150,7 @@ def main(argv=None):
         p.add_argument("--vpls", type=int, default=4_194_304)
         p.add_argument("--delay", type=float, default=20.0)
         p.add_argument("--which", choices=("earlier", "current"), default="current")
+        p.add_argument("--builders", nargs="+", choices=("earlier", "current"), default=["earlier", "current"])
     args = ap.parse_args(argv)
     return {"identical": identical, "sigterm": sigterm, "child": child}[args.mode](args)
 
