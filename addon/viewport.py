@@ -470,7 +470,7 @@ class ViewportExport:
         # the lights' shapes and the world's map, seen by specular rays
         fields.update({k: v for k, v in self._lights.items() if k.startswith(("area_", "sphere_", "sun_"))})
         fields.update({k: v for k, v in (self._world or {}).items()
-                       if k.startswith(("world_env_", "world_visibility"))})
+                       if k.startswith(("world_env_", "world_sun_", "world_visibility"))})
         from .export import linking
         fields.update(linking.scene_fields(self._set_inputs, self._lights, self._emitters,
                                            int(world_dir["directional_direction"].shape[0]),

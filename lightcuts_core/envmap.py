@@ -203,33 +203,69 @@ def envmap_lights(image, n_samples, seed=0, rotation=None, strength=1.0):
 _BACKGROUND_TEXTURES: dict = {}
 
 
-def background_radiance(scene, direction) -> np.ndarray:
-    """(R,3) float64 radiance of the world seen along R escaping rays
-    (direction (R,3), world space): the scene's environment map
-    (Scene.world_env_*) looked up as Cycles' Environment Texture does
-    (svm_node_tex_environment: the map's (u, v) of lookup @ d,
-    direction_to_uv; an unfiltered Linear or Closest lookup with texel
-    centres at (i + 0.5) / W and REPEAT extension,
-    EnvironmentTextureNode::image_params) times its scale, or
-    Scene.world_color where the scene has no map."""
-    n = direction.shape[0]
-    image = getattr(scene, "world_env_image", None)
-    if image is None or n == 0:
-        return np.broadcast_to(np.asarray(scene.world_color, np.float64), (n, 3))
-    from .textures import ImageTexture, lookup
+# the bits of a ray's path flag that choose its map after a bounce
+# (Scene.world_env_bounce_flags): REFLECT, TRANSMIT, GLOSSY, SINGULAR
+# (path_state.py)
+BOUNCE_KIND_BITS = (1 << 1) | (1 << 2) | (1 << 4) | (1 << 5)
+
+
+def _map_texture(image):
+    """textures.ImageTexture of an (H,W,3) map, cached by the array's id
+    (checked by a weak reference)."""
+    from .textures import ImageTexture
     import weakref
     tex = _BACKGROUND_TEXTURES.get(id(image))
     if tex is None or tex[0]() is not image:
         h, w = image.shape[:2]
         rgba = np.ones((h, w, 4), np.float32)
         rgba[..., :3] = image[::-1]                      # textures.py: row 0 at the bottom (v = 0)
-        while len(_BACKGROUND_TEXTURES) >= 2:
+        while len(_BACKGROUND_TEXTURES) >= 8:
             _BACKGROUND_TEXTURES.pop(next(iter(_BACKGROUND_TEXTURES)))
         tex = (weakref.ref(image), ImageTexture("world", rgba))
         _BACKGROUND_TEXTURES[id(image)] = tex
+    return tex[1]
+
+
+def background_radiance(scene, direction, flags=None) -> np.ndarray:
+    """(R,3) float64 radiance of the world seen along R escaping rays
+    (direction (R,3), world space): the scene's environment map
+    (Scene.world_env_*) looked up as Cycles' Environment Texture does
+    (svm_node_tex_environment: the map's (u, v) of lookup @ d,
+    direction_to_uv; an unfiltered Linear or Closest lookup with texel
+    centres at (i + 0.5) / W and REPEAT extension,
+    EnvironmentTextureNode::image_params) times its scale, plus a sky's
+    sun disc where it was taken out of the map (Scene.world_sun_*,
+    sun_patch.patch_radiance), or Scene.world_color where the scene has no
+    map. ``flags`` (R,) the rays' path flags (path_state.py): a ray after a
+    bounce whose kind (flags & BOUNCE_KIND_BITS) has a map of its own
+    (Scene.world_env_bounce_*: a graph that reads Light Path, tabulated
+    under that ray kind's path state) sees that map."""
+    n = direction.shape[0]
+    image = getattr(scene, "world_env_image", None)
+    if image is None or n == 0:
+        return np.broadcast_to(np.asarray(scene.world_color, np.float64), (n, 3))
+    from .textures import lookup
     d = direction.astype(np.float64) @ np.asarray(scene.world_env_lookup, np.float64).T
     d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-30)
     u, v = direction_to_uv(d)
-    rgba = lookup(tex[1], np.stack([u, v], 1), None, "Closest" if int(scene.world_env_closest) else "Linear",
-                  "REPEAT")
-    return rgba[:, :3].astype(np.float64) * np.asarray(scene.world_env_scale, np.float64)
+    uv = np.stack([u, v], 1)
+    mode = "Closest" if int(scene.world_env_closest) else "Linear"
+    # which map each ray sees: -1 the camera map, k world_env_bounce_images[k]
+    which = np.full(n, -1, np.int64)
+    bounce = getattr(scene, "world_env_bounce_images", None)
+    if bounce is not None and flags is not None:
+        kind = np.asarray(flags, np.int64) & BOUNCE_KIND_BITS
+        for k, pattern in enumerate(np.asarray(scene.world_env_bounce_flags, np.int64)):   # (K maps, K <= 4)
+            which[kind == pattern] = k
+    rgb = np.empty((n, 3), np.float64)
+    for k in np.unique(which):
+        rows = np.flatnonzero(which == k)
+        tex = _map_texture(image if k < 0 else bounce[k])
+        rgb[rows] = lookup(tex, uv[rows], None, mode, "REPEAT")[:, :3]
+    seen = rgb * np.asarray(scene.world_env_scale, np.float64)
+    from .sun_patch import patch_radiance, scene_patch
+    sun = scene_patch(scene)
+    if sun is not None:
+        # a sky's sun disc, taken out of the map (sun_patch.py): L = map + disc
+        seen += patch_radiance(sun, direction)
+    return seen

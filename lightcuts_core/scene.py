@@ -129,6 +129,19 @@ _OPTIONAL_CAMERA_MATRICES = ("camera_view_matrix", "camera_window_matrix")
 # lookup); world_env_scale (3,) its Strength x multiplier; world_env_closest
 # (scalar int) 1 for Closest interpolation, 0 for Linear.
 _OPTIONAL_WORLD_ENV = ("world_env_image", "world_env_lookup", "world_env_scale", "world_env_closest")
+# A sky's sun disc taken out of that map (lightcuts_core.sun_patch), added
+# within version 1; absent = none: world_sun_patch (P,P,3) float32 the
+# disc's radiance on the patch's texel centres, world_sun_frame (3,3) rows
+# e1, e2, s (s towards the sun), world_sun_extent () the tangent-plane half
+# width, world_sun_half () the disc's half angle (rad). Seen by escaping rays
+# on top of the map (envmap.background_radiance).
+_OPTIONAL_WORLD_SUN = ("world_sun_patch", "world_sun_frame", "world_sun_extent", "world_sun_half")
+# A world graph that reads Light Path seen by rays after a bounce, added
+# within version 1; absent = the camera map (world_env_image) for every ray:
+# world_env_bounce_images (K,H,W,3) float32 the graph tabulated under K ray
+# kinds' path states, world_env_bounce_flags (K,) int32 the kind of each
+# (a ray's path flag & envmap.BOUNCE_KIND_BITS).
+_OPTIONAL_WORLD_BOUNCE = ("world_env_bounce_images", "world_env_bounce_flags")
 
 
 # .npz keys of the per-corner attributes and the textures' pixels
@@ -358,6 +371,14 @@ class Scene:
     world_env_lookup: np.ndarray | None = None      # (3,3) map-from-world
     world_env_scale: np.ndarray | None = None       # (3,)
     world_env_closest: np.ndarray | None = None     # () int: 1 Closest, 0 Linear
+    # A sky's sun disc seen by escaping rays (_OPTIONAL_WORLD_SUN).
+    world_sun_patch: np.ndarray | None = None       # (P,P,3)
+    world_sun_frame: np.ndarray | None = None       # (3,3) rows e1, e2, s
+    world_sun_extent: np.ndarray | None = None      # () tangent half width
+    world_sun_half: np.ndarray | None = None        # () the disc's half angle, rad
+    # A Light Path world seen after a bounce (_OPTIONAL_WORLD_BOUNCE).
+    world_env_bounce_images: np.ndarray | None = None  # (K,H,W,3)
+    world_env_bounce_flags: np.ndarray | None = None   # (K,) int32
     directional_solid_angle: np.ndarray | None = None  # (Nd,) sr; None = 0
     # Light sets (lightsets.py: light linking, shadow linking, Ray
     # Visibility, light groups); None = one plain set of every light.
@@ -680,6 +701,49 @@ class Scene:
             setattr(self, name, arr)
         if np.any(self.world_env_image < 0) or np.any(self.world_env_scale < 0):
             raise SceneError("world_env_image/world_env_scale: negative values are not allowed")
+        self._validate_world_sun()
+        self._validate_world_bounce()
+
+    def _validate_world_bounce(self) -> None:
+        present = [getattr(self, name) is not None for name in _OPTIONAL_WORLD_BOUNCE]
+        if not any(present):
+            return
+        if not all(present) or self.world_env_image is None:
+            raise SceneError("world_env_bounce_*: give the images and flags together, with world_env_*")
+        images = _as_array("world_env_bounce_images", self.world_env_bounce_images, np.float32)
+        flags = _as_array("world_env_bounce_flags", self.world_env_bounce_flags, np.int32).reshape(-1)
+        if images.ndim != 4 or images.shape[1:] != self.world_env_image.shape or images.shape[0] != flags.size:
+            raise SceneError(f"world_env_bounce_images: expected shape ({flags.size}, "
+                             f"{', '.join(map(str, self.world_env_image.shape))}), got {images.shape}")
+        if not np.all(np.isfinite(images)) or np.any(images < 0):
+            raise SceneError("world_env_bounce_images: negative or non-finite values are not allowed")
+        self.world_env_bounce_images, self.world_env_bounce_flags = images, flags
+
+    def _validate_world_sun(self) -> None:
+        present = [getattr(self, name) is not None for name in _OPTIONAL_WORLD_SUN]
+        if not any(present):
+            return
+        if not all(present) or self.world_env_image is None:
+            raise SceneError("world_sun_*: give the patch, frame, extent and half angle together, with world_env_*")
+        patch = _as_array("world_sun_patch", self.world_sun_patch, np.float32)
+        frame = _as_array("world_sun_frame", self.world_sun_frame, np.float32)
+        extent = _as_array("world_sun_extent", self.world_sun_extent, np.float32).reshape(())
+        half = _as_array("world_sun_half", self.world_sun_half, np.float32).reshape(())
+        if patch.ndim != 3 or patch.shape[2] != 3 or patch.shape[0] != patch.shape[1] or patch.shape[0] < 2:
+            raise SceneError(f"world_sun_patch: expected shape (P, P, 3), got {patch.shape}")
+        if frame.shape != (3, 3):
+            raise SceneError(f"world_sun_frame: expected shape (3, 3), got {frame.shape}")
+        for name, arr in (("world_sun_patch", patch), ("world_sun_frame", frame), ("world_sun_extent", extent),
+                          ("world_sun_half", half)):
+            if not np.all(np.isfinite(arr)):
+                raise SceneError(f"{name}: non-finite value (NaN or inf)")
+        if np.any(patch < 0) or not extent > 0 or not 0 < half < np.arctan(extent):
+            raise SceneError("world_sun_patch/_extent/_half: negative patch values, extent <= 0 or a half "
+                             "angle outside (0, atan(extent))")
+        if not np.allclose(frame.astype(np.float64) @ frame.T.astype(np.float64), np.eye(3), atol=1e-4):
+            raise SceneError("world_sun_frame: its rows must be orthonormal")
+        self.world_sun_patch, self.world_sun_frame, self.world_sun_extent, self.world_sun_half = \
+            patch, frame, extent, half
 
     def _validate_camera_matrices(self) -> None:
         present = [getattr(self, name) is not None for name in _OPTIONAL_CAMERA_MATRICES]
@@ -847,7 +911,7 @@ def save_scene(path: str | os.PathLike, scene: Scene) -> None:
             + list(_OPTIONAL_SPHERE_ARRAYS) + list(_OPTIONAL_SUN_ARRAYS) + list(_OPTIONAL_DIRECTIONAL)}
     for name in list(_SCALAR_FIELDS) + list(_OPTIONAL_SCALARS):
         data[name] = np.asarray(getattr(scene, name))
-    for name in _OPTIONAL_CAMERA_MATRICES + _OPTIONAL_WORLD_ENV:
+    for name in _OPTIONAL_CAMERA_MATRICES + _OPTIONAL_WORLD_ENV + _OPTIONAL_WORLD_SUN + _OPTIONAL_WORLD_BOUNCE:
         if getattr(scene, name) is not None:
             data[name] = getattr(scene, name)
     data["mat_names"] = np.asarray(list(scene.mat_names) or [""] * 0, dtype=str)
@@ -966,7 +1030,8 @@ def _load_checked(path) -> Scene:
         for name, default in _OPTIONAL_SCALARS.items():
             kwargs[name] = npz[name].item() if name in npz.files else default
         for name in list(_OPTIONAL_MATERIAL_ARRAYS) + list(_OPTIONAL_CAMERA_MATRICES) + list(_OPTIONAL_AREA_ARRAYS) \
-                + list(_OPTIONAL_WORLD_ENV) + list(_OPTIONAL_SPHERE_ARRAYS) + list(_OPTIONAL_SUN_ARRAYS) + list(_OPTIONAL_DIRECTIONAL):
+                + list(_OPTIONAL_WORLD_ENV) + list(_OPTIONAL_WORLD_SUN) + list(_OPTIONAL_WORLD_BOUNCE) \
+                + list(_OPTIONAL_SPHERE_ARRAYS) + list(_OPTIONAL_SUN_ARRAYS) + list(_OPTIONAL_DIRECTIONAL):
             if name in npz.files:
                 kwargs[name] = npz[name]
         kwargs["mat_names"] = tuple(str(s) for s in npz["mat_names"]) if "mat_names" in npz.files else ()

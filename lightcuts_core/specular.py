@@ -507,7 +507,7 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
                 seen_bg &= sees[m]
             np.add.at(background, sample[m], beta[m] * seen_bg[:, None]
                       * (world if getattr(scene, "world_env_image", None) is None
-                         else background_radiance(scene, dirn[m])))
+                         else background_radiance(scene, dirn[m], ray_flags[m])))   # (its ray kind's map)
             left = None if receiver is None else receiver[m]
             np.add.at(emission, sample[m], beta[m] * sun_radiance(scene, dirn[m], seen_kind[m], left))   # suns' disks
             s = m[straight[m]]

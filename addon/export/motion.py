@@ -55,7 +55,7 @@ SHUTTER_CURVE_SAMPLES = 256
 # Light fields held at the shutter's centre (lamps and the world: every
 # Scene field of these prefixes); the oriented lights are the lamps' first,
 # then the emissive triangles' (which move with their geometry).
-_HELD_PREFIXES = ("omni_", "directional_", "area_", "sphere_", "sun_", "ies_", "world_color", "world_env_",
+_HELD_PREFIXES = ("omni_", "directional_", "area_", "sphere_", "sun_", "ies_", "world_color", "world_env_", "world_sun_",
                   "world_visibility", "light_set_omni",
                   "light_set_directional")
 _HELD_FIELDS = tuple(f.name for f in dataclasses.fields(Scene) if f.init and f.name.startswith(_HELD_PREFIXES))

@@ -158,7 +158,7 @@ def _export_scene(depsgraph, settings, width, height, warnings, camera_object=No
     fields.update({k: v for k, v in light_arrays.items() if k.startswith(("area_", "sphere_", "sun_"))})
     # the world's environment map, seen by escaping rays (envmap.background_radiance)
     fields.update({k: v for k, v in (world_arrays or {}).items()
-                   if k.startswith(("world_env_", "world_visibility"))})
+                   if k.startswith(("world_env_", "world_sun_", "world_visibility"))})
     lights_dir = _light_arrays(light_arrays, LIGHT_GROUPS["directional"])
     world_dir = _light_arrays(world_arrays, LIGHT_GROUPS["directional"])
     for name in LIGHT_GROUPS["directional"]:

@@ -69,7 +69,8 @@ import math
 
 import numpy as np
 
-from lightcuts_core import conversions, envmap
+from lightcuts_core import conversions, envmap, sun_patch
+from lightcuts_core import path_state as _ps
 from lightcuts_core.scene import AREA_CAMERA, AREA_GLOSSY, AREA_TRANSMISSION
 from lightcuts_core.texture_mapping import TextureMapping
 
@@ -303,6 +304,18 @@ def graph_directions(height: int, width: int) -> np.ndarray:
     return envmap.uv_to_direction(uu, vv).reshape(-1, 3).astype(np.float32)
 
 
+# the kinds of bounce after which an escaping ray sees the world under its
+# own path state (path_state.py, specular.py's continued rays): a mirror, a
+# rough glossy reflection, a smooth and a rough refraction; with the depth
+# counter each increments
+BOUNCE_KINDS = (
+    (_ps.REFLECT | _ps.GLOSSY | _ps.SINGULAR, "glossy"),
+    (_ps.REFLECT | _ps.GLOSSY, "glossy"),
+    (_ps.TRANSMIT | _ps.GLOSSY | _ps.SINGULAR, "transmission"),
+    (_ps.TRANSMIT | _ps.GLOSSY, "transmission"),
+)
+
+
 def _world_builder_class():
     """ProgramBuilder with the world's own shader: Background = Emission
     (Cycles' background closure: Color x Strength, svm_node_emission_weight)."""
@@ -377,18 +390,29 @@ def graph_bake_sources(world) -> list:
 
 def _baked_map(world):
     """(H,W,3) float32 the world's Cycles-baked map (addon/bake_world.py), row
-    0 at the top, or None when it is not baked (or outside the add-on)."""
+    0 at the top, its sun patch (lightcuts_core.sun_patch.SunPatch) when
+    the sun disc was split off into one, else None, and why a disc was not
+    split ("" if none); (None, None, None) when it is not baked (or outside
+    the add-on)."""
     try:
         from .. import bake_world
     except ImportError:
-        return None
+        return None, None, None
     image = bake_world.baked_world_image(world, GRAPH_MAP_WIDTH)
     if image is None:
-        return None
+        return None, None, None
     w, h = image.size[:]
     if (w, h) != (GRAPH_MAP_WIDTH, GRAPH_MAP_WIDTH // 2):
-        return None
-    return _image_pixels(image, "baked map", [])
+        return None, None, None
+    sun = None
+    why = image.get("lightcuts_sun_why", "")
+    if image.get("lightcuts_sun_split", False):
+        patch = bake_world.baked_sun_patch(world, GRAPH_MAP_WIDTH)
+        if patch is None:             # (the map without its disc: not usable alone)
+            return None, None, None
+        from lightcuts_core.sun_patch import SunPatch
+        sun = SunPatch(*patch)
+    return _image_pixels(image, "baked map", []), sun, why
 
 
 def _graph_map(world, output, warnings):
@@ -401,21 +425,24 @@ def _graph_map(world, output, warnings):
     from lightcuts_core import path_state, node_programs
     builder, textures, program, reads_path = _graph_program(output)
     bakeable = builder.bake_sources and not reads_path and not builder.unbakeable
-    baked = _baked_map(world) if bakeable else None
+    baked, sun, why_baked = _baked_map(world) if bakeable else (None, None, None)
     if baked is not None:
         # nodes the program does not evaluate (a Sky Texture of another type
         # than Preetham): the whole graph baked by Cycles (addon/bake_world.py)
-        texel = 360.0 / GRAPH_MAP_WIDTH
-        for node, _ in builder.bake_sources:
-            if node.bl_idname == "ShaderNodeTexSky" and getattr(node, "sun_disc", False):
-                # (docs/MATERIALS.md: measured -2.64% of the floor's light at
-                # elevation 30 deg, rotation 40 deg, sun size 0.545 deg)
-                warnings.append(
-                    f"World '{world.name}': Sky Texture '{node.name}' sun disc "
-                    f"({math.degrees(node.sun_size):.3g} deg) is baked at the texel centres of the "
-                    f"{GRAPH_MAP_WIDTH} x {GRAPH_MAP_WIDTH // 2} map ({texel:.3g} deg texels): the sun's light "
-                    f"depends on where the disc falls between them")
-        return {"image": baked, "light": None}
+        if sun is None:
+            from .. import bake_world
+            why = why_baked or bake_world.sun_disc(world, builder.bake_sources)[1]
+            texel = 360.0 / GRAPH_MAP_WIDTH
+            for node, _ in builder.bake_sources:
+                if node.bl_idname == "ShaderNodeTexSky" and getattr(node, "sun_disc", False) and why:
+                    # (docs/MATERIALS.md: measured -2.64% of the floor's light at
+                    # elevation 30 deg, rotation 40 deg, sun size 0.545 deg)
+                    warnings.append(
+                        f"World '{world.name}': Sky Texture '{node.name}' sun disc "
+                        f"({math.degrees(node.sun_size):.3g} deg) is baked at the texel centres of the "
+                        f"{GRAPH_MAP_WIDTH} x {GRAPH_MAP_WIDTH // 2} map ({texel:.3g} deg texels), not as its "
+                        f"own light ({why}): the sun's light depends on where the disc falls between them")
+        return {"image": baked, "light": None, "sun": sun, "bounce": []}
     for problem in builder.problems + textures.warnings:
         if reads_path or builder.unbakeable:
             why = "Light Path" if reads_path else "the Texture Coordinate's Camera / Window"
@@ -437,15 +464,29 @@ def _graph_map(world, output, warnings):
     # camera rays: PATH_RAY_CAMERA (integrator_eval_background of a camera ray)
     seen = tabulate(path_state.PathState.camera(n))
     light = None
+    bounce = []
     if reads_path:
         # the background as a light (light/sample.h light_sample_shader_eval,
         # the importance map: PATH_RAY_EMISSION, one bounce further)
         light = tabulate(path_state.PathState.emission(n))
+        # rays escaping after one bounce of each kind see the graph under
+        # their own path state (path_state_next: the bounce's kind bits, the
+        # bounce and that kind's depth 1): a map per kind unless it is the
+        # camera map (Scene.world_env_bounce_*, envmap.background_radiance)
+        depth_two = False
+        for flag, counter in BOUNCE_KINDS:
+            m = tabulate(path_state.PathState.of(n, flag, bounce=1, **{counter: 1}))
+            if not np.array_equal(m, seen):
+                bounce.append((flag, m))
+            if not depth_two:
+                deeper = tabulate(path_state.PathState.of(n, flag, bounce=2, **{counter: 2}))
+                depth_two = not np.array_equal(deeper, m)
+        note = ("; rays after two or more bounces see the map of their last bounce's kind at depth 1 "
+                "(the graph reads a depth)" if depth_two else "")
         warnings.append(f"World '{world.name}': the graph reads Light Path: camera rays see its camera-ray "
-                        f"value and the world's light is its value for light emission (PATH_RAY_EMISSION); "
-                        f"rays escaping after a mirror, glossy or glass bounce see the camera-ray value too "
-                        f"(Cycles: that of their own ray kind)")
-    return {"image": seen, "light": light}
+                        f"value, the world's light is its value for light emission (PATH_RAY_EMISSION) and rays "
+                        f"escaping after a mirror, glossy or glass bounce see its value for that ray kind{note}")
+    return {"image": seen, "light": light, "sun": None, "bounce": bounce}
 
 
 def world_light(world):
@@ -492,12 +533,12 @@ def _graph_light(world, out, warnings):
     graph = _graph_map(world, out, warnings)
     if graph is None:
         return np.zeros(3), None, warnings
-    image, light = graph["image"], graph["light"]
+    image, light, sun, bounce = graph["image"], graph["light"], graph["sun"], graph["bounce"]
     flat = image.reshape(-1, 3)
-    if light is None and np.all(flat == flat[0]):
+    if light is None and sun is None and not bounce and np.all(flat == flat[0]):
         return np.maximum(flat[0].astype(np.float64), 0.0), None, warnings
     env = {"image": image, "light": light, "multiplier": np.ones(3), "lookup": np.eye(3), "node": None,
-           "scale": np.ones(3), "rotation": np.eye(3)}
+           "scale": np.ones(3), "rotation": np.eye(3), "sun": sun, "bounce": bounce}
     return None, env, warnings
 
 
@@ -524,6 +565,17 @@ def export_world(depsgraph, budget: int, seed: int):
                             "is seen as Linear")
         seen.update({"world_env_image": env["image"], "world_env_lookup": np.asarray(env["lookup"], np.float32),
                 "world_env_scale": np.asarray(env["scale"], np.float32), "world_env_closest": np.int32(closest)})
+        if env.get("bounce"):
+            # a Light Path graph after a bounce: its map per ray kind
+            seen.update({"world_env_bounce_images": np.stack([m for _, m in env["bounce"]]).astype(np.float32),
+                         "world_env_bounce_flags": np.array([f for f, _ in env["bounce"]], np.int32)})
+        sun = env.get("sun")
+        if sun is not None:
+            # a sky's sun disc split off the map (bake_world.py): seen on top
+            # of it by escaping rays (envmap.background_radiance)
+            seen.update({"world_sun_patch": sun.radiance, "world_sun_frame": np.asarray(sun.frame, np.float32),
+                         "world_sun_extent": np.float32(sun.extent), "world_sun_half": np.float32(sun.half)})
+            radiance = radiance + sun_patch.patch_power(sun) / (4.0 * math.pi)
     world_color = np.ascontiguousarray(radiance, np.float32)
     lit = radiance if env is None or env.get("light") is None else envmap.envmap_mean(env["light"]) * env["scale"]
     if not (lit.max() > 0):
@@ -547,6 +599,12 @@ def export_world(depsgraph, budget: int, seed: int):
         # lobes it lights are widened by it (envmap.envmap_lights)
         direction, irradiance, solid_angle = envmap.envmap_lights(image, n, seed, rotation=env["rotation"],
                                                                   strength=strength)
+        if env.get("sun") is not None:
+            # the sun disc as its own directional lights (Cycles' sun
+            # guiding: the disc is sampled apart from the map, scene/light.cpp)
+            disc = sun_patch.patch_lights(env["sun"])
+            direction, irradiance, solid_angle = (np.concatenate([a, b]) for a, b in
+                                                  zip((direction, irradiance, solid_angle), disc))
     else:
         direction, irradiance = conversions.uniform_sky_to_directional(radiance, n, seed)
         # each light stands for 4 pi / n: the lobes it lights are widened

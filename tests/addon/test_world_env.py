@@ -600,20 +600,86 @@ def test_world_graph_not_bakeable_is_named_without_the_bake_hint():
         tree.nodes.remove(node)
 
 
-def test_baked_sky_sun_disc_is_named(addon):
-    """A baked Sky Texture with its sun disc on (Blender's default): the
-    disc (0.545 deg) is sampled at the map's texel centres (0.35 deg), so
-    its light depends on where it falls between them: named once, with
-    the node (docs/MATERIALS.md: the measured figures)."""
+# the sun disc split off the map (addon/bake_world.py, lightcuts_core.sun_patch)
+# against tests/data/env_sky_multiple_sun.exr (1,024 spp, noise 0.359%):
+# the floor and boxes lit by the sky and its 0.545 deg disc. Before (the
+# disc at the map's texel centres): exact 2.72%, bias -2.64%.
+SUN_MEAN_REL_ERR, SUN_BIAS = 0.015, 0.01
+
+
+def _bake_sun(addon, kind):
     from importlib import import_module
+    bake = import_module(addon.__name__ + ".bake")
+    def prepare(scene):
+        baked, bake_warnings = bake.bake_procedurals(scene)
+        assert baked == 1 and not bake_warnings, bake_warnings
+    return prepare
+
+
+def test_baked_sky_sun_disc_is_its_own_light(addon):
+    """A baked Sky Texture with its sun disc on (Blender's default): the map
+    is baked without the disc and the disc alone is a patch about the sun
+    (its Cycles radiance with minus without), centred on the node's sun
+    direction, limb-darkened (the rim ~0.4 of the centre, sky.h), lit as
+    its own directional lights and seen on top of the map; no warning. A
+    disc under the node's own texture mapping (not split here) keeps the
+    warning, with the reason."""
+    from importlib import import_module
+    from lightcuts_core import sun_patch
     bake = import_module(addon.__name__ + ".bake")
     scene = env_scenes.build_env_scene("sky_multiple_sun")
     baked, bake_warnings = bake.bake_procedurals(scene)
     assert baked == 1 and not bake_warnings, bake_warnings
     _, light, warnings = check_units.world_mod.world_light(scene.world)
-    assert light is not None and len(warnings) == 1 and "'Sky'" in warnings[0] and "sun disc" in warnings[0], \
-        warnings
-    scene.world.node_tree.nodes["Sky"].sun_disc = False
+    assert light is not None and not warnings, warnings
+    sun = light["sun"]
+    assert sun is not None
+    p = sun.radiance.shape[0]
+    lum = sun.radiance.astype(np.float64) @ LUM
+    # nothing on the patch's border (the disc lies inside), the peak at the centre
+    assert lum[0].max() == 0 and lum[-1].max() == 0 and lum[:, 0].max() == 0 and lum[:, -1].max() == 0
+    centre = lum[p // 2 - 2:p // 2 + 2, p // 2 - 2:p // 2 + 2].mean()
+    assert lum.max() <= 1.05 * centre
+    ys, xs = np.nonzero(lum > 0)
+    assert abs(ys.mean() - (p - 1) / 2) < 1.0 and abs(xs.mean() - (p - 1) / 2) < 1.0
+    # the disc's radius in texels: tan(half) / extent * p / 2
+    radius = math.tan(0.5 * scene.world.node_tree.nodes["Sky"].sun_size) / sun.extent * p / 2
+    assert abs(np.sqrt(ys.size / math.pi) - radius) < 1.0, (ys.size, radius)
+    rim = lum[p // 2, int(p // 2 + radius - 1.5)]
+    print(f"sun patch: radius {radius:.1f} texels, rim / centre {rim / centre:.3f}")
+    assert 0.3 < rim / centre < 0.6          # limb darkening 1 - 0.6 (1 - sqrt(1 - r^2))
+    # the map has no disc left: its brightest texel is the sky's
+    sky = light["image"].astype(np.float64) @ LUM
+    assert sky.max() < 0.01 * centre
+    # exported: the disc's lights carry its power, the scene sees the patch
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    _, arrays, _ = check_units.world_mod.export_world(depsgraph, BUDGET, 0)
+    assert arrays["world_sun_patch"].shape == (p, p, 3)
+    power = sun_patch.patch_power(sun) @ LUM
+    direction, irradiance, solid_angle = sun_patch.patch_lights(sun)
+    k = direction.shape[0]
+    assert 30 <= k <= 64
+    np.testing.assert_array_equal(arrays["directional_direction"][-k:], direction)
+    np.testing.assert_array_equal(arrays["directional_irradiance"][-k:], irradiance)
+    assert abs(irradiance.astype(np.float64).sum(0) @ LUM / power - 1) < 1e-5
+    assert np.all(direction.astype(np.float64) @ sun.frame[2] > math.cos(0.5 * math.radians(0.545)))
+    # the node's own texture mapping rotated (not split here): named, with why
+    scene.world.node_tree.nodes["Sky"].texture_mapping.rotation[2] = 0.3
     bake.bake_procedurals(scene)
     _, light, warnings = check_units.world_mod.world_light(scene.world)
-    assert light is not None and not warnings, warnings
+    assert light is not None and light["sun"] is None and len(warnings) == 1 \
+        and "'Sky'" in warnings[0] and "sun disc" in warnings[0] and "texture mapping" in warnings[0], warnings
+
+
+def test_sky_sun_disc_lights_the_floor_as_cycles(addon, tmp_path):
+    """The diffuse floor and boxes lit by the sky and its disc (the
+    -2.64% case) against tests/data/env_sky_multiple_sun.exr: the exported
+    lights rendered exactly and the engine (error 0.005)."""
+    scene, img, warnings = _exact("sky_multiple_sun", _bake_sun(addon, "sky_multiple_sun"))
+    assert not warnings, warnings
+    mask = _geometry_mask(scene)
+    stats = _compare("sky_multiple_sun", scene, img, "exact", mask)
+    assert stats["mean_rel_err"] <= SUN_MEAN_REL_ERR and abs(stats["bias"]) <= SUN_BIAS, stats
+    scene, img = _graph_engine("sky_multiple_sun", addon, tmp_path)
+    stats = _compare("sky_multiple_sun", scene, img, "lightcuts", mask)
+    assert stats["mean_rel_err"] <= SUN_MEAN_REL_ERR and abs(stats["bias"]) <= SUN_BIAS, stats

@@ -302,3 +302,27 @@ def test_camera_and_mirror_see_the_map(tmp_path):
     seen = res.radiance.reshape(-1, 3).astype(np.float64)
     assert np.ptp(seen[:, 0]) > 0.5
     assert seen.max(0)[2] <= img[..., 2].max() * 2.0 * 1.0001 and seen.min() >= 0.1 * 0.5 * 0.9 - 1e-6
+
+
+def test_rays_after_a_bounce_see_their_kind_s_map():
+    """Scene.world_env_bounce_*: a ray whose last bounce's kind (REFLECT /
+    TRANSMIT, GLOSSY, SINGULAR) has a map sees it; camera rays (and
+    straight-through ones, which keep CAMERA), a kind without a map, and
+    calls without flags see the camera map."""
+    from types import SimpleNamespace
+    from lightcuts_core import path_state as ps
+    seen = np.full((4, 8, 3), 0.25, np.float32)
+    mirror = np.full((4, 8, 3), 2.0, np.float32)
+    glass = np.full((4, 8, 3), 3.0, np.float32)
+    scene = SimpleNamespace(world_env_image=seen, world_env_lookup=np.eye(3, dtype=np.float32),
+                            world_env_scale=np.float32([1.0, 1.0, 1.0]), world_env_closest=np.int32(0),
+                            world_color=np.float32([0.25] * 3),
+                            world_env_bounce_images=np.stack([mirror, glass]),
+                            world_env_bounce_flags=np.int32([ps.REFLECT | ps.GLOSSY | ps.SINGULAR,
+                                                             ps.TRANSMIT | ps.GLOSSY | ps.SINGULAR]))
+    d = np.tile(np.float64([[0.3, 0.4, 0.866]]), (5, 1))
+    flags = np.uint32([ps.CAMERA, ps.REFLECT | ps.GLOSSY | ps.SINGULAR, ps.TRANSMIT | ps.GLOSSY | ps.SINGULAR,
+                       ps.REFLECT | ps.GLOSSY, ps.CAMERA | ps.TRANSPARENT])
+    got = envmap.background_radiance(scene, d, flags)[:, 0]
+    np.testing.assert_allclose(got, [0.25, 2.0, 3.0, 0.25, 0.25], rtol=1e-6)
+    np.testing.assert_allclose(envmap.background_radiance(scene, d)[:, 0], 0.25, rtol=1e-6)
