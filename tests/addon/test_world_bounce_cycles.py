@@ -122,3 +122,22 @@ def test_light_path_world_in_a_mirror_as_cycles(kind, addon, tmp_path):
     assert s["mean_rel_err"] <= MIRROR_MEAN_REL_ERR and abs(s["bias"]) <= MIRROR_BIAS, s
     s = _stats(kind, img, ref, "rest", ~mirror)
     assert s["mean_rel_err"] <= REST_MEAN_REL_ERR and abs(s["bias"]) <= REST_BIAS, s
+
+
+def test_light_path_world_reading_a_depth_is_named():
+    """A Mix by Ray Depth: its depth-2 value differs from the depth-1 maps
+    (rays after two bounces see those): the warning says so."""
+    scene = world_bounce_scenes.build_scene("camera_ray")
+    tree = scene.world.node_tree
+    path = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeLightPath")
+    mix = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeMix")
+    sockets = {s.identifier: s for s in mix.inputs}
+    math_node = tree.nodes.new("ShaderNodeMath")
+    math_node.operation = "MULTIPLY"
+    math_node.inputs[1].default_value = 0.25
+    tree.links.new(path.outputs["Ray Depth"], math_node.inputs[0])
+    tree.links.new(math_node.outputs[0], sockets["Factor_Float"])
+    _, arrays, warnings = check_units.world_mod.export_world(bpy.context.evaluated_depsgraph_get(), BUDGET, 0)
+    assert arrays["world_env_bounce_images"].shape[0] == 4
+    # (and the builder's own note on Ray Depth outside camera and specular hits)
+    assert len([w for w in warnings if "the graph reads a depth" in w]) == 1, warnings
