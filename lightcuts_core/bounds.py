@@ -106,6 +106,18 @@ def _box(bmin, bmax, x):
     return lo, nhi, c2, s, m2
 
 
+def _doubled_box(c, h, margin):
+    """The doubled box columns (c2, s, m2) of _box from the box of vectors
+    p - x given by its centre c and half extents h (each (r,3)) and its
+    margin (r,) (emitter_cos_ub_framed, spot_factor_ub_box)."""
+    c = np.asarray(c, np.float32)
+    h = np.asarray(h, np.float32)
+    c2 = [c[:, k] * 2 for k in range(3)]      # c2 = 2c
+    s = [h[:, k] * -2 for k in range(3)]      # s = -2h
+    m2 = np.asarray(margin, np.float32) * 2   # m2 = 2 margin
+    return c2, s, m2
+
+
 def _proj(a, c2, s, m2):
     """Projection of the doubled box on the unit axis a (3 columns):
     (c2.a, 2 (h.|a| + margin)), each (r,)."""
@@ -716,12 +728,7 @@ def emitter_cos_ub_framed(c, h, margin, frame, cos_b, sin_b):
     """emitter_cos_ub with the cones' frames (R,3,3) and widened cos_b,
     sin_b (R,) already made by _cone_frames (e.g. once per node or per
     block and gathered per pair)."""
-    c = np.asarray(c, np.float32)
-    h = np.asarray(h, np.float32)
-    c2 = [c[:, k] * 2 for k in range(3)]
-    s = [h[:, k] * -2 for k in range(3)]
-    m2 = np.asarray(margin, np.float32) * 2
-    return _emitter_cos_cols(_frame_cols(frame), cos_b, sin_b, c2, s, m2)
+    return _emitter_cos_cols(_frame_cols(frame), cos_b, sin_b, *_doubled_box(c, h, margin))
 
 
 # ---------------------------------------------------------------------------
@@ -784,12 +791,7 @@ def spot_factor_ub_box(c, h, margin, spot) -> np.ndarray:
     """_spot_factor_ub over the box of vectors p - x of centre c, half h
     (R,3) (a point's or a block's: blockcuts.group_upper_bound_mg), margin
     (R,), spot (R, SPOT_COLS) the nodes' spot_table rows."""
-    c = np.asarray(c, np.float32)
-    h = np.asarray(h, np.float32)
-    c2 = [c[:, k] * 2 for k in range(3)]
-    s = [h[:, k] * -2 for k in range(3)]
-    m2 = np.asarray(margin, np.float32) * 2
-    return _spot_cols(np.asarray(spot, np.float32), c2, s, m2)
+    return _spot_cols(np.asarray(spot, np.float32), *_doubled_box(c, h, margin))
 
 
 def _upper_bound_chunk(kind, points, sel, bbox_min, bbox_max, cone, any_glossy, min_d2=0.0, widen=0.0,
