@@ -93,19 +93,27 @@ def collection_members(collection) -> Members:
     return Members(frozenset(included), frozenset(excluded))
 
 
+def linking_members(ob) -> tuple[Members | None, Members | None]:
+    """An emitter's Light Linking (receivers) and Shadow Linking (blockers)
+    collections as Members; None where none is set (every object)."""
+    linking = getattr(ob, "light_linking", None)
+    if linking is None:
+        return None, None
+    receivers = blockers = None
+    if linking.receiver_collection is not None:
+        receivers = collection_members(linking.receiver_collection)
+    if linking.blocker_collection is not None:
+        blockers = collection_members(linking.blocker_collection)
+    return receivers, blockers
+
+
 def light_key(ob) -> LightKey:
     """The LightKey of a light object (its original: the evaluated copy
     drops the light group)."""
     ob = getattr(ob, "original", None) or ob
     light = ob.data
     shadow = bool(getattr(light, "use_shadow", True))
-    linking = getattr(ob, "light_linking", None)
-    receivers = blockers = None
-    if linking is not None:
-        if linking.receiver_collection is not None:
-            receivers = collection_members(linking.receiver_collection)
-        if linking.blocker_collection is not None:
-            blockers = collection_members(linking.blocker_collection)
+    receivers, blockers = linking_members(ob)
     return LightKey(shadow, str(getattr(ob, "lightgroup", "") or ""), receivers, blockers,
                     bool(getattr(ob, "visible_diffuse", True)), bool(getattr(ob, "visible_glossy", True)),
                     bool(getattr(ob, "visible_transmission", True)))
@@ -206,13 +214,7 @@ class SetInputs:
 def geometry_key(ob) -> LightKey:
     """The LightKey of the emission of a geometry object (its original)."""
     ob = getattr(ob, "original", None) or ob
-    linking = getattr(ob, "light_linking", None)
-    receivers = blockers = None
-    if linking is not None:
-        if linking.receiver_collection is not None:
-            receivers = collection_members(linking.receiver_collection)
-        if linking.blocker_collection is not None:
-            blockers = collection_members(linking.blocker_collection)
+    receivers, blockers = linking_members(ob)
     return LightKey(True, str(getattr(ob, "lightgroup", "") or ""), receivers, blockers)
 
 
