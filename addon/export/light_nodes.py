@@ -30,6 +30,24 @@ _LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 _ONE = np.ones(3)
 
 
+def ies_node_profile(node):
+    """The lightcuts_core.ies.IESProfile an IES Texture node names: its text
+    block (mode INTERNAL) or its file (a path relative to the .blend, as
+    Blender resolves it); IESError naming the text block or the file when
+    there is none or it cannot be read. A light's profile (here) and a
+    material's tex_ies op (nodes_texture.py) both read it so."""
+    from lightcuts_core.ies import IESError, load_ies, parse_ies
+    if node.mode == "INTERNAL":
+        if node.ies is None:
+            raise IESError("no text block chosen")
+        try:
+            return parse_ies(node.ies.as_string())
+        except IESError as exc:   # (name the text block, as load_ies names the file)
+            raise IESError(f"text '{node.ies.name}': {exc}") from None
+    import bpy
+    return load_ies(bpy.path.abspath(node.filepath))
+
+
 def _output(tree):
     outs = [n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputLight"]
     for n in outs:
@@ -154,18 +172,9 @@ class _Evaluator:
             self._warn(node, f"is an IES profile, not rendered {where} (the light shines the same in every "
                              "direction)")
             return self._default(feeding, "float")
-        from lightcuts_core.ies import IESError, load_ies, parse_ies
+        from lightcuts_core.ies import IESError
         try:
-            if node.mode == "INTERNAL":
-                if node.ies is None:
-                    raise IESError("no text block chosen")
-                try:
-                    profile = parse_ies(node.ies.as_string())
-                except IESError as exc:   # (name the text block, as load_ies names the file)
-                    raise IESError(f"text '{node.ies.name}': {exc}") from None
-            else:
-                import bpy
-                profile = load_ies(bpy.path.abspath(node.filepath))
+            profile = ies_node_profile(node)
         except IESError as exc:
             self.warnings.append(f"Light {self.name}: IES node '{node.name}': {exc}; the light shines "
                                  "the same in every direction")

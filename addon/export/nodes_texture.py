@@ -119,15 +119,10 @@ class TextureNodes:
         # Cycles svm_node_ies (lightcuts_core.ies, the lights' profiles: one
         # home): the profile of the node's text block or file, of the Vector's
         # direction (unlinked: the incoming direction, sd->wi), times Strength
-        from lightcuts_core.ies import IESError, load_ies, parse_ies
+        from lightcuts_core.ies import IESError
+        from .light_nodes import ies_node_profile
         try:
-            if node.mode == "INTERNAL":
-                if node.ies is None:
-                    raise IESError("no text block chosen")
-                profile = parse_ies(node.ies.as_string())
-            else:
-                import bpy
-                profile = load_ies(bpy.path.abspath(node.filepath))
+            profile = ies_node_profile(node)
         except IESError as exc:
             return self._unsupported(node, feeds, f"(its profile cannot be read: {exc})", sock=sock)
         vector = self._vector_or_position(node, "incoming")
