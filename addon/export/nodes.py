@@ -64,7 +64,7 @@ from .nodes_color import ColorNodes
 from .nodes_converter import ConverterNodes
 from .nodes_input import InputNodes
 from .nodes_shader import ShaderNodes
-from .nodes_texture import TextureNodes, _texture_mapping
+from .nodes_texture import TextureNodes
 from .nodes_vector import VectorNodes
 
 # Particle Info's Random of Cycles' dummy particle (index 0, what an object not
@@ -278,23 +278,6 @@ class ProgramBuilder(ShaderNodes, InputNodes, TextureNodes, ColorNodes, Converte
         if want == 'float' and len(vals) > 1:
             vals = [float(np.mean(vals))]
         return vals if want != 'shader' else None
-
-    def vector_or(self, node, key, default_attr):
-        """A texture's Vector input, or its default coordinates when unlinked
-        (image textures: the active UV map; procedural: Generated)."""
-        sock = node.inputs.get(key)
-        if self.linked(sock) or (sock is not None and
-                                 _source(sock, self.path).default.as_pointer() != sock.as_pointer()):
-            # (linked, or fed by a Group node's unlinked input: its value)
-            vector = self.input(node, key, 'vector')
-        else:
-            vector = self.attribute(default_attr)
-        mapping = _texture_mapping(node)
-        if mapping is None or mapping.skip():
-            return vector
-        # Cycles: the node's own TexMapping before the texture (TextureMapping::compile_begin)
-        return self.emit("tex_mapping", [vector], {"matrix": [float(x) for x in mapping.matrix().ravel()],
-                                                   "normalize": mapping.type == "NORMAL"})
 
     def linked(self, sock) -> bool:
         """Whether a node's output feeds ``sock`` (through groups too)."""

@@ -134,12 +134,27 @@ class TextureNodes:
         """A texture's Vector input whose default is the hit's position
         (Cycles' LINK_POSITION; which "incoming": the direction towards the
         viewer, LINK_TEXTURE_INCOMING), then the node's own TexMapping."""
-        sock = node.inputs.get("Vector")
+        return self._texture_vector(node, "Vector",
+                                    lambda: self.emit("geometry", [], {"which": which}, varying=True))
+
+    def vector_or(self, node, key, default_attr):
+        """A texture's Vector input, or its default coordinates when unlinked
+        (image textures: the active UV map; procedural: Generated), then the
+        node's own TexMapping."""
+        return self._texture_vector(node, key, lambda: self.attribute(default_attr))
+
+    def _texture_vector(self, node, key, unlinked):
+        """The register of a texture's vector input ``key``: its value when
+        linked (or fed by a Group node's unlinked input), else ``unlinked()``
+        (the node's default coordinates, emitted only then); then the node's
+        own TexMapping (Cycles' TextureMapping::compile_begin, before the
+        texture)."""
+        sock = node.inputs.get(key)
         if self.linked(sock) or (sock is not None and
                                  _source(sock, self.path).default.as_pointer() != sock.as_pointer()):
-            vector = self.input(node, "Vector", 'vector')
+            vector = self.input(node, key, 'vector')
         else:
-            vector = self.emit("geometry", [], {"which": which}, varying=True)
+            vector = unlinked()
         mapping = _texture_mapping(node)
         if mapping is None or mapping.skip():
             return vector
