@@ -19,6 +19,14 @@ class LightcutsPanel:
     def poll(cls, context):
         return context.engine in cls.COMPAT_ENGINES
 
+    def split_layout(self):
+        """self.layout with each property's label left of its value and no
+        animation decorator (use_property_split, as Cycles' panels)."""
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        return layout
+
 
 class LIGHTCUTS_RENDER_PT_settings(LightcutsPanel, bpy.types.Panel):
     bl_idname = "LIGHTCUTS_RENDER_PT_settings"
@@ -26,9 +34,7 @@ class LIGHTCUTS_RENDER_PT_settings(LightcutsPanel, bpy.types.Panel):
     bl_context = "render"
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
+        layout = self.split_layout()
         settings = context.scene.lightcuts
 
         col = layout.column(align=True)
@@ -76,9 +82,7 @@ class LIGHTCUTS_RENDER_PT_viewport(LightcutsPanel, bpy.types.Panel):
     bl_parent_id = "LIGHTCUTS_RENDER_PT_settings"
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
+        layout = self.split_layout()
         settings = context.scene.lightcuts
         col = layout.column(align=True)
         col.prop(settings, "viewport_error", text="Error Threshold")
@@ -97,9 +101,7 @@ class LIGHTCUTS_RENDER_PT_indirect(LightcutsPanel, bpy.types.Panel):
         self.layout.prop(context.scene.lightcuts, "use_indirect", text="")
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
+        layout = self.split_layout()
         settings = context.scene.lightcuts
         col = layout.column(align=True)
         col.active = settings.use_indirect
@@ -121,9 +123,7 @@ class LIGHTCUTS_RENDER_PT_motion_blur(LightcutsPanel, bpy.types.Panel):
         self.layout.prop(context.scene.render, "use_motion_blur", text="")
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
+        layout = self.split_layout()
         rd = context.scene.render
         col = layout.column()
         col.active = rd.use_motion_blur
@@ -181,9 +181,7 @@ class LIGHTCUTS_VIEWLAYER_PT_passes(LightcutsPanel, bpy.types.Panel):
     bl_context = "view_layer"
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
+        layout = self.split_layout()
         col = layout.column(heading="Include", align=True)
         drawn = set()
         for p in EXTRA_PASSES:
