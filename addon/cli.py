@@ -180,6 +180,7 @@ def _written(path: str, tmp: str, write) -> None:
     """Run write(tmp), read tmp back in full and rename it to path; the
     temporary file is removed if anything fails (OutputError) or a signal
     arrived meanwhile (_Interrupted)."""
+    from lightcuts_core.cache import current_umask
     from lightcuts_core.output import OutputError, verify_image
     _TEMP_FILES.add(tmp)
     try:
@@ -188,7 +189,7 @@ def _written(path: str, tmp: str, write) -> None:
         if not os.path.isfile(tmp) or os.path.getsize(tmp) == 0:
             raise OutputError(f"cannot write {path}: Blender wrote nothing (disk full or folder not writable?)")
         verify_image(tmp, None, None, target=path)
-        os.chmod(tmp, 0o666 & ~_umask())
+        os.chmod(tmp, 0o666 & ~current_umask())
         os.replace(tmp, path)
     except OutputError:
         _remove(tmp)
@@ -201,12 +202,6 @@ def _written(path: str, tmp: str, write) -> None:
         raise
     finally:
         _TEMP_FILES.discard(tmp)
-
-
-def _umask() -> int:
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
 
 
 def _remove(path: str) -> None:
