@@ -17,6 +17,10 @@ from lightcuts_core.texture_mapping import TextureMapping
 from .node_sources import _source
 
 
+# a node's noise_dimensions / voronoi_dimensions -> the count (Cycles' dimensions)
+DIMENSIONS = {"1D": 1, "2D": 2, "3D": 3, "4D": 4}
+
+
 def _texture_mapping(node):
     """The lightcuts_core.texture_mapping.TextureMapping of a texture node's
     own TexMapping (node.texture_mapping: what Cycles reads of it), or None
@@ -193,17 +197,24 @@ class TextureNodes:
                         {"type": node.gradient_type}, varying=True)
         return reg if name == "Color" else reg + 1
 
+    def _dimension_args(self, node, dims, inputs):
+        """The arguments of a texture of 1 to 4 dimensions (Noise, Voronoi):
+        the Vector (Generated when unlinked, then the TexMapping) from 2D on,
+        zeros in 1D (unread: W alone), then each (key, default) of
+        ``inputs``, its default where the node disables the socket."""
+        vector = self.vector_or(node, "Vector", "generated") if dims > 1 else [0.0, 0.0, 0.0]
+        return [vector] + [self._enabled_input(node, key, default) for key, default in inputs]
+
     def _n_ShaderNodeTexNoise(self, node, sock, name, feeds):
         # Cycles svm_node_tex_noise (lightcuts_core.noise): the Vector
         # (Generated when unlinked) and W times Scale, the fractal of
         # noise_type over Detail octaves; the Color output's two extra
         # fractals only when it is linked
         def build():
-            dims = {"1D": 1, "2D": 2, "3D": 3, "4D": 4}[node.noise_dimensions]
-            vector = self.vector_or(node, "Vector", "generated") if dims > 1 else [0.0, 0.0, 0.0]
-            args = [vector] + [self._enabled_input(node, key, default) for key, default in (
+            dims = DIMENSIONS[node.noise_dimensions]
+            args = self._dimension_args(node, dims, (
                 ("W", 0.0), ("Scale", 5.0), ("Detail", 2.0), ("Roughness", 0.5), ("Lacunarity", 2.0),
-                ("Offset", 0.0), ("Gain", 1.0), ("Distortion", 0.0))]
+                ("Offset", 0.0), ("Gain", 1.0), ("Distortion", 0.0)))
             colour = node.outputs.get("Color")
             reg = self.emit("tex_noise", args, {"dimensions": dims, "type": node.noise_type,
                                                 "normalize": bool(node.normalize),
@@ -218,11 +229,10 @@ class TextureNodes:
         # (Generated when unlinked) and W times Scale; feature, metric,
         # fractal Detail and Normalize as the node has them
         def build():
-            dims = {"1D": 1, "2D": 2, "3D": 3, "4D": 4}[node.voronoi_dimensions]
-            vector = self.vector_or(node, "Vector", "generated") if dims > 1 else [0.0, 0.0, 0.0]
-            args = [vector] + [self._enabled_input(node, key, default) for key, default in (
+            dims = DIMENSIONS[node.voronoi_dimensions]
+            args = self._dimension_args(node, dims, (
                 ("W", 0.0), ("Scale", 5.0), ("Detail", 0.0), ("Roughness", 0.5), ("Lacunarity", 2.0),
-                ("Smoothness", 1.0), ("Exponent", 0.5), ("Randomness", 1.0))]
+                ("Smoothness", 1.0), ("Exponent", 0.5), ("Randomness", 1.0)))
             reg = self.emit("tex_voronoi", args, {"dimensions": dims, "feature": node.feature, "metric": node.distance,
                                                   "normalize": bool(node.normalize)})
             return reg
@@ -299,7 +309,7 @@ class TextureNodes:
     def _n_ShaderNodeTexWhiteNoise(self, node, sock, name, feeds):
         # Cycles svm_node_tex_white_noise: Cycles' hashes of the Vector (its
         # value when unlinked, as Cycles' WhiteNoiseTextureNode) and W
-        dims = {"1D": 1, "2D": 2, "3D": 3, "4D": 4}[node.noise_dimensions]
+        dims = DIMENSIONS[node.noise_dimensions]
         reg = self.emit("tex_white_noise", [self.input(node, "Vector", 'vector'), self.input(node, "W", 'float')],
                         {"dimensions": dims})
         return reg if name == "Color" else reg + 1
