@@ -120,28 +120,27 @@ def _light_matrices(depsgraph) -> dict:
     return out
 
 
+def _motion_switches(ob) -> tuple[str, bool, bool]:
+    """(name, Motion Blur, Deformation) of an object's original: its own
+    switches (Cycles' ob.cycles, Object > Visibility > Motion Blur), both
+    on where it has none."""
+    original = getattr(ob, "original", None) or ob
+    cycles = getattr(original, "cycles", None)
+    if cycles is None:
+        return original.name, True, True
+    return (original.name, bool(getattr(cycles, "use_motion_blur", True)),
+            bool(getattr(cycles, "use_deform_motion", True)))
+
+
 def _held_objects(depsgraph) -> set:
     """Names of the objects whose Motion Blur (Object > Visibility) is off."""
-    held = set()
-    for ob in depsgraph.objects:
-        original = getattr(ob, "original", None) or ob
-        cycles = getattr(original, "cycles", None)
-        if cycles is not None and not getattr(cycles, "use_motion_blur", True):
-            held.add(original.name)
-    return held
+    return {name for name, blur, _ in map(_motion_switches, depsgraph.objects) if not blur}
 
 
 def _rigid_objects(depsgraph) -> set:
     """Names of the objects with Motion Blur on and Deformation off (Cycles
     then blurs their transform only)."""
-    names = set()
-    for ob in depsgraph.objects:
-        original = getattr(ob, "original", None) or ob
-        cycles = getattr(original, "cycles", None)
-        if (cycles is not None and getattr(cycles, "use_motion_blur", True)
-                and not getattr(cycles, "use_deform_motion", True)):
-            names.add(original.name)
-    return names
+    return {name for name, blur, deform in map(_motion_switches, depsgraph.objects) if blur and not deform}
 
 
 def _object_matrices(depsgraph, names) -> tuple[dict, set]:
@@ -199,8 +198,7 @@ def _camera_motion(scene, camera_object) -> bool:
     cam = camera_object or scene.camera
     if cam is None:
         return True
-    cycles = getattr(getattr(cam, "original", None) or cam, "cycles", None)
-    return bool(getattr(cycles, "use_motion_blur", True)) if cycles is not None else True
+    return _motion_switches(cam)[1]
 
 
 def _step_scene(step, main, step_stats, main_stats, held_objects, camera_moves):
