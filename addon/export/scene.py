@@ -123,6 +123,10 @@ def _export_scene(depsgraph, settings, width, height, warnings, camera_object=No
     warnings += materials.textures.warnings
     t2 = time.perf_counter()
     stats.update({k: v for k, v in meshes.stats.items()})
+    if meshes.tri_vertices.shape[0] == 0 and meshes.stats.get("degenerate", 0):
+        # (the mesh export dropped them: the geometry is there, all of zero area)
+        raise ExportError("Nothing to render: every triangle of the scene is degenerate "
+                          f"({meshes.stats['degenerate']} zero-area triangles dropped)")
     if meshes.tri_vertices.shape[0] == 0:
         kinds = sorted({ob.type.lower() for ob in objects if ob.type not in GEOMETRY_TYPES})
         found = f" (found only: {', '.join(kinds)})" if kinds else ""
