@@ -369,6 +369,12 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
     def _fail(self, message: str):
         LAST_RENDER["error"] = message
         self._report('ERROR', message)
+        if not self.is_preview:
+            # (when the report does not reach Blender's render, as after a
+            # pre-render bake, the frame Blender writes anyway is removed:
+            # write_check.py)
+            from .write_check import STATE
+            STATE.render_failed = message
 
     def _write(self, result, layer_name, pass_names, width, height, region):
         """Write ``pass_names`` of a core result: a region (x0, y0, x1, y1,

@@ -42,9 +42,12 @@ from bpy.app.handlers import persistent
 @dataclass
 class WriteChecks:
     """started_ns: time.time_ns() at the render's start (render_pre);
-    failed: the messages of the files that did not read back."""
+    failed: the messages of the files that did not read back (or of the
+    frames that failed); render_failed: the engine's error for the frame
+    in progress ('' when none; set by engine.py, cleared at render_pre)."""
     started_ns: int = 0
     failed: list = field(default_factory=list)
+    render_failed: str = ""
 
 
 STATE = WriteChecks()
@@ -85,12 +88,16 @@ def _checked(scene) -> bool:
 @persistent
 def render_pre(scene, depsgraph=None):
     STATE.started_ns = time.time_ns()
+    STATE.render_failed = ""
 
 
 @persistent
 def render_write(scene, depsgraph=None):
     """Blender has written the frame: read it back in full."""
     if not _checked(scene):
+        return
+    if STATE.render_failed:
+        _remove_failed_frame(scene)
         return
     from lightcuts_core.output import OutputError, can_read_back, verify_image
     for path in written_files(scene):
@@ -109,6 +116,27 @@ def render_write(scene, depsgraph=None):
                        f"through a temporary name and keeps the previous file)")
             STATE.failed.append(message)
             print(f"Error: {message}", file=sys.stderr, flush=True)
+
+
+def _remove_failed_frame(scene) -> None:
+    """The engine failed (its error report in STATE.render_failed) and
+    Blender wrote the frame anyway: the report did not reach the render's
+    report list, which Blender's bake operator leaves empty (RE_SetReports(re,
+    nullptr) at the end of bake_exec, object_bake_api.cc) when the
+    pre-render bake (bake.py, render_init) ran in the same render. The
+    blank image is removed, so that no empty frame passes for a rendered
+    one, and the failure is an error on stderr (blender -b exits 1)."""
+    for path in written_files(scene):
+        try:
+            if os.stat(path).st_mtime_ns < STATE.started_ns - 2_000_000_000:  # (older: not this frame's)
+                continue
+            os.remove(path)
+        except OSError:
+            continue
+        message = (f"Lightcuts: frame {scene.frame_current} was not rendered ({STATE.render_failed}); "
+                   f"the empty image Blender wrote to {path} was removed")
+        STATE.failed.append(message)
+        print(f"Error: {message}", file=sys.stderr, flush=True)
 
 
 def register():

@@ -41,6 +41,14 @@ if case in ("degenerate", "no_lights", "no_camera"):
     me = bpy.data.meshes.new("Tri")
     me.from_pydata([(0.0, 0.0, 0.0), (1.0, 0.0, 0.0), far], [], [(0, 1, 2)])
     link(bpy.data.objects.new("Tri", me), scene)
+if {sky!r}:
+    # a Hosek / Wilkie sky: baked by Cycles before the render (bake_world.py, render_init)
+    world = bpy.data.worlds.new("Sky")
+    scene.world = world
+    nodes = world.node_tree.nodes
+    sky = nodes.new("ShaderNodeTexSky")
+    sky.sky_type = "HOSEK_WILKIE"
+    world.node_tree.links.new(sky.outputs[0], nodes["Background"].inputs[0])
 scene.frame_start, scene.frame_end = 1, 2
 scene.render.filepath = {path!r}
 if {save!r}:
@@ -64,9 +72,9 @@ CASES = [
 ]
 
 
-def _run(tmp_path, case, animation=False, save=""):
+def _run(tmp_path, case, animation=False, save="", sky=False):
     script = SCRIPT.format(here=HERE, case=case, path=str(tmp_path / "frame_####"),
-                           animation=animation, save=save)
+                           animation=animation, save=save, sky=sky)
     env = dict(os.environ, LIGHTCUTS_CACHE_DIR=str(tmp_path / "cache"))
     return subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300,
                           env=env)
@@ -114,3 +122,20 @@ def test_lightcuts_render_of_a_scene_without_geometry_exits_1(tmp_path):
     assert "frame 1: FAILED: Nothing to render" in out, out[-3000:]
     assert "Traceback" not in out, out[-3000:]
     assert not out_dir.exists() or os.listdir(out_dir) == []
+
+
+def test_a_failed_frame_after_the_pre_render_bake_leaves_no_image(tmp_path):
+    """After the pre-render bake (a Hosek / Wilkie world, baked in
+    render_init) Blender's bake operator has emptied the render's report
+    list (RE_SetReports(re, nullptr), object_bake_api.cc), so the engine's
+    error no longer fails the operator and Blender writes a blank,
+    transparent frame and says 'Saved' (measured before the fix: a 48x36
+    PNG of zeros, exit 0). The render_write handler removes that frame
+    and prints the error (blender -b then exits 1, write_check.py)."""
+    proc = _run(tmp_path, "no_geometry", sky=True)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 0, f"exit {proc.returncode}:\n{out[-3000:]}"
+    assert "Nothing to render" in out, out[-3000:]
+    assert "Error: Lightcuts: frame 1 was not rendered (Nothing to render" in proc.stderr, out[-3000:]
+    assert "Traceback" not in out, out[-3000:]
+    assert _frames(tmp_path) == []
