@@ -17,7 +17,16 @@ bl_info = {
     "support": "COMMUNITY",
 }
 
-from . import bake, engine, properties, ui, version_update, write_check  # noqa: E402
+try:
+    from . import bake, engine, properties, ui, version_update, write_check  # noqa: E402
+except ModuleNotFoundError as exc:
+    if exc.name != "bpy":
+        raise
+    # Outside Blender without the bpy module: lightcuts_addon.cli (lightcuts-render)
+    # says what to install and exits with code 2; register() needs Blender.
+    BPY_MISSING: ModuleNotFoundError | None = exc
+else:
+    BPY_MISSING = None
 
 _registered = False
 

@@ -485,8 +485,16 @@ def exit_process(code: int) -> None:
     os._exit(code)
 
 
+# Said when the bpy module is missing (Blender 5.0's Python is 3.11: the bpy wheel's)
+BPY_MISSING_MESSAGE = ("the bpy module is not installed: lightcuts-render renders through it; "
+                       "install it with `pip install bpy==5.0.1` (Python 3.11)")
+
+
 def _main(argv=None) -> int:
     args = build_parser().parse_args(argv)
+    import lightcuts_addon
+    if lightcuts_addon.BPY_MISSING is not None:   # (after parse_args: --help needs no bpy)
+        return _fail(BPY_MISSING_MESSAGE)
     if args.frames is not None:  # (before Blender loads the file)
         try:
             parse_frames(args.frames)
