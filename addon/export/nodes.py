@@ -248,15 +248,7 @@ class ProgramBuilder(ShaderNodes, InputNodes, TextureNodes, ColorNodes, Converte
         if src is None:
             if want == 'shader':
                 return None
-            sock = source.default      # (a Group node's input, when one feeds it)
-            value = getattr(sock, "default_value", 0.0)
-            try:
-                vals = [float(x) for x in value][:3]
-            except TypeError:
-                vals = [float(value)]
-            if want == 'float' and len(vals) > 1:
-                vals = [float(np.dot(vals, LUMINANCE))] if sock.type == 'RGBA' else [float(np.mean(vals))]
-            return vals
+            return _default_value(source.default, want)   # (a Group node's input, when one feeds it)
         reg, from_sock = src
         if reg is None:
             return self.input_default(sock, want)
@@ -270,14 +262,7 @@ class ProgramBuilder(ShaderNodes, InputNodes, TextureNodes, ColorNodes, Converte
         return reg
 
     def input_default(self, sock, want):
-        value = getattr(sock, "default_value", 0.0)
-        try:
-            vals = [float(x) for x in value][:3]
-        except TypeError:
-            vals = [float(value)]
-        if want == 'float' and len(vals) > 1:
-            vals = [float(np.mean(vals))]
-        return vals if want != 'shader' else None
+        return _default_value(sock, want) if want != 'shader' else None
 
     def linked(self, sock) -> bool:
         """Whether a node's output feeds ``sock`` (through groups too)."""
@@ -500,6 +485,25 @@ def _pixel_size_problems(builder) -> list:
                             "camera hits and along specular and transparent paths, and 0 (no wire) in "
                             + "; ".join(places))
     return problems
+
+
+def _default_value(sock, want) -> list[float]:
+    """An unlinked socket's value ([1] or [3] floats) as ``want``: a colour
+    or vector read as a float is converted as Cycles' ConvertNode folds a
+    constant (nodes.cpp ConvertNode::constant_fold; SVM NODE_CONVERT_CF /
+    NODE_CONVERT_VF when linked). The one home of the rule for defaults;
+    linked values go through the to_float op, which applies the same."""
+    value = getattr(sock, "default_value", 0.0)
+    try:
+        vals = [float(x) for x in value][:3]
+    except TypeError:
+        vals = [float(value)]
+    if want == 'float' and len(vals) > 1:
+        if sock.type == 'RGBA':
+            vals = [float(np.dot(vals, LUMINANCE))]   # colour -> float: linear_rgb_to_gray, y = rgb . rgb_to_y
+        else:
+            vals = [float(np.mean(vals))]             # vector -> float: average(v) = (x + y + z) / 3
+    return vals
 
 
 def build_program(material, textures: TextureTable):
