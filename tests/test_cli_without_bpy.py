@@ -24,7 +24,8 @@ sys.meta_path.insert(0, _HideBpy())
 
 def _run(tmp_path, *args):
     (tmp_path / "sitecustomize.py").write_text(HIDE_BPY)
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(tmp_path)] + os.environ.get("PYTHONPATH", "").split(os.pathsep)))
+    paths = [str(tmp_path)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(paths))
     exe = os.path.join(os.path.dirname(sys.executable), "lightcuts-render")
     cmd = [exe] if os.path.exists(exe) else [sys.executable, "-c",
                                              "import sys; from lightcuts_addon.cli import main; sys.exit(main())"]
