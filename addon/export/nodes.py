@@ -82,13 +82,17 @@ def srgb_to_linear(c: np.ndarray) -> np.ndarray:
 
 class TextureTable:
     """The images of one export, each read once (``Image.pixels`` into a
-    float array, converted to linear) and mip-mapped by the core."""
+    float array, converted to linear) and mip-mapped by the core.
+    read_pixels False: indices only (``textures`` holds None for each),
+    no pixels read or tile files loaded: for a walk of the graph that needs
+    no image (bake_sources, before every background render)."""
 
-    def __init__(self):
-        self.textures: list[ImageTexture] = []
+    def __init__(self, read_pixels: bool = True):
+        self.textures: list[ImageTexture | None] = []
         self.index_of: dict = {}
         self.warnings: list[str] = []
         self.reads = 0
+        self.read_pixels = read_pixels
 
     def index(self, image) -> int | None:
         key = image.as_pointer()
@@ -106,6 +110,9 @@ class TextureTable:
     def _add(self, name, pixels_of, settings_of) -> int:
         """Read ``pixels_of``'s pixels (its colour space: ``settings_of``'s)
         into a new texture; its index."""
+        if not self.read_pixels:
+            self.textures.append(None)
+            return len(self.textures) - 1
         w, h = pixels_of.size
         channels = pixels_of.channels
         px = np.empty(w * h * channels, np.float32)
@@ -165,6 +172,9 @@ class TextureTable:
                     tile_path = path.replace("<UDIM>", str(n)).replace("<UVTILE>", f"u{tu + 1}_v{tv + 1}")
                 if not os.path.exists(tile_path):
                     missing.append(f"tile {n}'s file '{tile_path}' is missing")
+                    continue
+                if not self.read_pixels:
+                    table.append([n, self._add(f"{image.name}.{n}", None, image)])
                     continue
                 loaded = bpy.data.images.load(tile_path, check_existing=False)
                 try:
@@ -437,7 +447,9 @@ def bake_sources(material) -> list:
     natively (addon/bake.py bakes them, or finds their current bake)."""
     if material.node_tree is None:
         return []
-    builder = ProgramBuilder(TextureTable(), material)
+    # (the walk needs the graph, not the images: reading them here read each
+    # image again before every background render, bake.render_init)
+    builder = ProgramBuilder(TextureTable(read_pixels=False), material)
     builder.ignore_baked = True
     ntree = material.node_tree
     output = ntree.get_output_node('CYCLES') or ntree.get_output_node('ALL')

@@ -361,6 +361,19 @@ def test_twenty_image_textures_are_read_once(addon):
     assert result.stats["texture_reads"] == 21
 
 
+def test_twenty_image_textures_render_with_each_image_read_once(addon):
+    """The same 21 images through a whole render (bpy.ops.render.render:
+    export, preprocess, tiles, passes): each image's pixels are read from
+    Blender once in all of it, and the render uses all 21. (Its time is
+    printed by `python -m tools.bench.export`, not asserted here.)"""
+    from tools.bench.export import build_textured, render_reads
+    scene = build_textured(20)
+    reads, _, record = render_reads(scene, 48, 36)
+    assert record.get("error") is None
+    assert len(record["scene"].textures) == 21
+    assert reads == 21
+
+
 def _group(name, inputs, outputs):
     """A shader node group with interface sockets inputs / outputs
     [(name, socket type)]: (tree, Group Input node, Group Output node)."""

@@ -1,17 +1,21 @@
 """Export benchmark: ~1M triangles with 1,000 instances, built with bpy.
 
-    .venv/bin/python -m tools.bench.export [--repeat 3]
+    .venv/bin/python -m tools.bench.export [--repeat 3] [--scenes instanced,mixed,unique,textured]
 
 Three scenes, each ~1M triangles in the world:
 - instanced: one 1,000-triangle mesh, 1,000 linked duplicates;
 - mixed: one unique 500k-triangle mesh + 1,000 collection instances of a
   500-triangle mesh;
 - unique: 1,000 objects with 1,000 different 1,000-triangle meshes;
-and issue 13's "a scene with 20 image textures exports in <= 2 s":
+and issue 13's "a scene with 20 image textures exports in <= 2 s and
+renders with the images loaded once":
 - textured: 20 planes, each a material with its own 512 x 512 image mixed
   with one shared 256 x 256 image (21 images, each read once).
 Prints the export time of each (the depsgraph evaluation is done before the
-clock starts: it is Blender's work, the same for every engine).
+clock starts: it is Blender's work, the same for every engine) and the
+images' pixel reads of the export; for "textured" also a whole render
+through the engine (bpy.ops.render.render, 64 x 48: export, preprocess
+and render) with the pixel reads counted over all of it (render_reads).
 """
 
 from __future__ import annotations
@@ -143,14 +147,47 @@ def time_export(scene, repeat=3):
     return best
 
 
+def render_reads(scene, width=64, height=48):
+    """(pixel reads, wall s, the engine's LAST_RENDER) of one render of
+    ``scene`` through the engine (bpy.ops.render.render): every image's
+    pixels read from Blender in it (TextureTable.reads over every table's
+    _add calls),
+    export, preprocess and render together."""
+    from lightcuts_addon import engine
+    from lightcuts_addon.export import nodes
+    scene.render.engine = 'LIGHTCUTS'
+    scene.render.resolution_x, scene.render.resolution_y = width, height
+    scene.render.resolution_percentage = 100
+    add, reads = nodes.TextureTable._add, [0]
+
+    def counted(self, *args, **kwargs):
+        before = self.reads   # (TextureTable.reads: Image.pixels read into the table)
+        try:
+            return add(self, *args, **kwargs)
+        finally:
+            reads[0] += self.reads - before
+    nodes.TextureTable._add = counted
+    try:
+        t0 = time.perf_counter()
+        bpy.ops.render.render()
+        elapsed = time.perf_counter() - t0
+    finally:
+        nodes.TextureTable._add = add
+    return reads[0], elapsed, engine.LAST_RENDER
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--scenes", default="instanced,mixed,unique,textured", help="comma-separated")
     args = parser.parse_args(argv)
+    wanted = args.scenes.split(",")
     from lightcuts_addon import register
     register()
     for name, build in (("instanced", build_instanced), ("mixed", build_mixed),
                         ("unique", build_unique), ("textured", build_textured)):
+        if name not in wanted:
+            continue
         t0 = time.perf_counter()
         scene = build()
         t_build = time.perf_counter() - t0
@@ -160,6 +197,11 @@ def main(argv=None):
               f"{s['unique_meshes']:,} unique meshes | export {elapsed:.3f} s "
               f"(meshes {s['time_meshes']:.3f} s) | {len(result.scene.textures)} textures, "
               f"{s.get('texture_reads', 0)} pixel reads | scene built in {t_build:.1f} s", flush=True)
+        if name == "textured":
+            reads, wall, record = render_reads(scene)
+            print(f"{name:9s}: render through the engine (64 x 48, export + preprocess + render) {wall:.2f} s, "
+                  f"{reads} pixel reads of {len(result.scene.textures)} images"
+                  f"{', error: ' + str(record.get('error')) if record.get('error') else ''}", flush=True)
 
 
 if __name__ == "__main__":
