@@ -8,7 +8,20 @@ best of the rounds) differs most between the two, and their sum by module.
     .venv/bin/python tools/bench/profile_textures.py [--glossy-samples 0] [--repeat 2] [--variant textured] [--top 25]
         [--cumulative] [--counts] [--scales]
 
---repeat 0: no profile (--scales and --counts only). --error: the
+--interior WxH: blend_scenes/interior.blend instead of the room, exported
+through the engine and made plain by tools/bench/bench_interior_materials
+("plain colours" against "textured"; its settings: one thread, Glossy
+Samples 0, visibility grid off).
+
+--op-times: where the per-hit evaluation's time goes, one render of each
+scene per round (--op-rounds, interleaved, no profiler): thread CPU of
+the render, of surface.evaluate_surface (every caller: camera and
+specular hits, shadow-ray blockers), and of the node operations inside it
+by kind (texture lookups tex_*, normal and bump maps, closures, the other
+nodes), each timed in a wrapper of its OPS entry; the rest of the render's
+difference is the refinement's (the cuts' extra work: --counts).
+
+--repeat 0: no profile (--scales, --counts and --op-times only). --error: the
 renders' RenderSettings.error (--counts at a raised error: what a
 threshold raised by that factor everywhere saves, an upper bound on
 --scales' gains).
@@ -197,6 +210,99 @@ def scale_gains(cuts, size=16):
     return np.concatenate(lum_gain), np.concatenate(diffuse_gain), n_ggx, n_points
 
 
+NORMAL_MAP_OPS = frozenset({"normal_map", "bump", "tangent", "normal_map_space"})
+
+
+def op_category(kind):
+    """The --op-times category of a node operation kind."""
+    from lightcuts_core.surface import BATCH_OPS
+    if kind.startswith("tex_"):
+        return "texture lookups"
+    if kind in NORMAL_MAP_OPS:
+        return "normal / bump maps"
+    return "closures" if kind in BATCH_OPS else "other nodes"
+
+
+class _OpTimes:
+    """Thread CPU (s) of one render's surface evaluation while entered:
+    "evaluate_surface" (every module's reference to it wrapped) and each
+    op_category (the OPS entries wrapped); calls counted alongside."""
+
+    def __enter__(self):
+        import sys as _sys
+        from lightcuts_core import node_programs, surface
+        self.times, self.calls = {}, {}
+        self._saved_ops = dict(node_programs.OPS)
+        times, calls = self.times, self.calls
+
+        def timed(name, fn):
+            def wrapper(*a, **k):
+                t0 = time.thread_time()
+                try:
+                    return fn(*a, **k)
+                finally:
+                    times[name] = times.get(name, 0.0) + time.thread_time() - t0
+                    calls[name] = calls.get(name, 0) + 1
+            return wrapper
+        for kind, opdef in self._saved_ops.items():
+            node_programs.OPS[kind] = node_programs.OpDef(timed(op_category(kind), opdef.fn), opdef.n_out)
+        original = surface.evaluate_surface
+        self._saved_fns = [(m, original) for m in list(_sys.modules.values())
+                           if getattr(m, "__name__", "").startswith("lightcuts_core")
+                           and getattr(m, "evaluate_surface", None) is original]
+        wrapped = timed("evaluate_surface", original)
+        for m, _ in self._saved_fns:
+            m.evaluate_surface = wrapped
+        return self
+
+    def __exit__(self, *exc):
+        from lightcuts_core import node_programs
+        node_programs.OPS.clear()
+        node_programs.OPS.update(self._saved_ops)
+        for m, original in self._saved_fns:
+            m.evaluate_surface = original
+        return False
+
+
+def print_op_times(scenes, names, settings, rounds):
+    """--op-times: the render's and the surface evaluation's thread CPU,
+    median over ``rounds`` interleaved rounds, for each of ``names``."""
+    import statistics
+    rows = {name: [] for name in names}
+    renderers = {name: Renderer(scenes[name], threads=1) for name in names}
+    old = Renderer._run_in_threads
+    Renderer._run_in_threads = _serial
+    try:
+        for r in range(rounds):
+            for name in (names if r % 2 == 0 else names[::-1]):
+                with _OpTimes() as op:
+                    t0 = time.thread_time()
+                    renderers[name].render(settings)
+                    total = time.thread_time() - t0
+                rows[name].append(dict(op.times, render=total))
+    finally:
+        Renderer._run_in_threads = old
+        for r in renderers.values():
+            r.close()
+    keys = ["render", "evaluate_surface", "texture lookups", "normal / bump maps", "closures", "other nodes"]
+    med = {name: {k: statistics.median(row.get(k, 0.0) for row in rows[name]) for k in keys} for name in names}
+    base = med[names[0]]["render"]
+    for name in names:
+        m = med[name]
+        print(f"op times, {name} (thread CPU, median of {rounds}, tiles in this thread): render {m['render']:.3f} s; "
+              + ", ".join(f"{k} {m[k]:.3f} s" for k in keys[1:]), flush=True)
+    a, b = med[names[0]], med[names[1]]
+    diff = {k: b[k] - a[k] for k in keys}
+    rest = diff["render"] - diff["evaluate_surface"]
+    print(f"op times, {names[1]} - {names[0]}, as a share of {names[0]}'s render: render "
+          f"{100 * diff['render'] / base:+.1f}%; evaluate_surface {100 * diff['evaluate_surface'] / base:+.1f}% "
+          f"(texture lookups {100 * diff['texture lookups'] / base:+.1f}%, normal / bump maps "
+          f"{100 * diff['normal / bump maps'] / base:+.1f}%, closures {100 * diff['closures'] / base:+.1f}%, "
+          f"other nodes {100 * diff['other nodes'] / base:+.1f}%, evaluate_surface's own rest "
+          f"{100 * (diff['evaluate_surface'] - sum(diff[k] for k in keys[2:])) / base:+.1f}%); "
+          f"the rest of the render (the cuts' refinement, shadow rays) {100 * rest / base:+.1f}%", flush=True)
+
+
 def _label(key):
     path, line, name = key
     return f"{os.path.basename(path)}:{line}({name})"
@@ -234,14 +340,38 @@ def main(argv=None):
     ap.add_argument("--error", type=float, default=None, help="RenderSettings.error (default: the engine's)")
     ap.add_argument("--scales", action="store_true",
                     help="also what a per-point split of the block criterion would gain (module doc)")
+    ap.add_argument("--interior", default=None, metavar="WxH",
+                    help="blend_scenes/interior.blend at WxH, plain colours against textured (module doc)")
+    ap.add_argument("--op-times", action="store_true", help="the surface evaluation's time by node kind")
+    ap.add_argument("--op-rounds", type=int, default=3)
     args = ap.parse_args(argv)
     extra = {} if args.glossy_samples is None else {"glossy_samples": args.glossy_samples}
     if args.error is not None:
         extra["error"] = args.error
-    settings = RenderSettings(visibility_grid=False, processes=False, threads=1, **extra)
-    names = ["plain nodes", args.variant]
-    scenes = {name: textured(testscenes.room_with_point_lights(args.lights, args.width, args.height),
-                             *VARIANTS[name]) for name in names}
+    if args.interior:
+        import dataclasses
+        sys.path.insert(0, os.path.abspath(os.path.join(os.path.dirname(__file__), "..", "..")))
+        from tools.bench import bench_glossy, bench_interior_materials as bim
+        import lightcuts_addon
+        try:
+            lightcuts_addon.register()
+        except ValueError:
+            pass
+        args.width, args.height = (int(v) for v in args.interior.split("x"))
+        scene, engine_settings = bench_glossy.export(args.width, args.height)
+        settings = dataclasses.replace(engine_settings, processes=False, threads=1, glossy_samples=0,
+                                       visibility_grid=False, **extra)
+        plain, n_changed, _ = bim.plain_colours(scene, settings)
+        names = ["plain colours", "textured"]
+        scenes = {"plain colours": plain, "textured": scene}
+        args.lights = "the interior's"
+    else:
+        settings = RenderSettings(visibility_grid=False, processes=False, threads=1, **extra)
+        names = ["plain nodes", args.variant]
+        scenes = {name: textured(testscenes.room_with_point_lights(args.lights, args.width, args.height),
+                                 *VARIANTS[name]) for name in names}
+    if args.op_times:
+        print_op_times(scenes, names, settings, args.op_rounds)
     if args.scales:
         for name in names:
             renderer = Renderer(scenes[name], threads=1)

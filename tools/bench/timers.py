@@ -15,16 +15,26 @@ import time
 from typing import Callable, Sequence
 
 
+def interleaved_times(fns: Sequence[Callable[[], object]], repeat: int,
+                      clock: Callable[[], float] = time.thread_time,
+                      alternate: bool = False) -> list[list[float]]:
+    """Every time (s) of each of `fns`: times[i][r] of fns[i] in round r,
+    one call of each per round (alternate: the order reversed every other
+    round, so that no variant always runs first after another's caches)."""
+    times: list[list[float]] = [[] for _ in fns]
+    order = list(range(len(fns)))
+    for r in range(repeat):
+        for i in (order[::-1] if alternate and r % 2 else order):
+            t0 = clock()
+            fns[i]()
+            times[i].append(clock() - t0)
+    return times
+
+
 def best_interleaved(fns: Sequence[Callable[[], object]], repeat: int,
                      clock: Callable[[], float] = time.thread_time) -> list[float]:
     """The smallest time (s) of each of `fns` over `repeat` rounds, one call of each per round."""
-    best = [math.inf] * len(fns)
-    for _ in range(repeat):
-        for i, fn in enumerate(fns):
-            t0 = clock()
-            fn()
-            best[i] = min(best[i], clock() - t0)
-    return best
+    return [min(t, default=math.inf) for t in interleaved_times(fns, repeat, clock)]
 
 
 def best_of(fn: Callable[[], object], repeat: int,
