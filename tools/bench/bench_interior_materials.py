@@ -175,6 +175,30 @@ def plain_colours(scene, settings):
     return plain.validate(), n_changed, unseen
 
 
+def without_maps(scene):
+    """The textured scene with its closures' Normal inputs unlinked (the
+    interpolated normal: the Normal Map and Bump nodes' output unused, the
+    textures kept): what the normal and bump maps alone add, by difference."""
+    from lightcuts_core import node_programs as sn
+    from lightcuts_core import surface
+    programs = []
+    for text, program in zip(scene.mat_program, surface._programs(scene) or [None] * len(scene.mat_program)):
+        if program is not None:
+            ops = []
+            for op in program.ops:
+                args = list(op.args)
+                if op.kind in NORMAL_ARG and isinstance(args[NORMAL_ARG[op.kind]], int):
+                    args[NORMAL_ARG[op.kind]] = None
+                ops.append(sn.Op(op.kind, op.out, args, dict(op.params)))
+            text = sn.Program(ops, program.n_registers, program.surface, list(program.attributes),
+                              list(program.textures)).check().to_json()
+        programs.append(text)
+    other = dataclasses.replace(scene)
+    other.mat_program = tuple(programs)
+    other.programs = None
+    return other.validate()
+
+
 def _copy(scene):
     """A second Scene object of the same arrays (its own parsed programs and batches)."""
     other = dataclasses.replace(scene)

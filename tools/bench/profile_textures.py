@@ -10,8 +10,9 @@ best of the rounds) differs most between the two, and their sum by module.
 
 --interior WxH: blend_scenes/interior.blend instead of the room, exported
 through the engine and made plain by tools/bench/bench_interior_materials
-("plain colours" against "textured"; its settings: one thread, Glossy
-Samples 0, visibility grid off).
+("plain colours" against "textured", or with --interior-variant "maps
+unlinked": the textured scene with its closures' Normal inputs unlinked;
+its settings: one thread, Glossy Samples 0, visibility grid off).
 
 --op-times: where the per-hit evaluation's time goes, one render of each
 scene per round (--op-rounds, interleaved, no profiler): thread CPU of
@@ -342,6 +343,8 @@ def main(argv=None):
                     help="also what a per-point split of the block criterion would gain (module doc)")
     ap.add_argument("--interior", default=None, metavar="WxH",
                     help="blend_scenes/interior.blend at WxH, plain colours against textured (module doc)")
+    ap.add_argument("--interior-variant", default="textured", choices=["textured", "maps unlinked"],
+                    help="with --interior: the textured scene, or it with the normal / bump maps unlinked")
     ap.add_argument("--op-times", action="store_true", help="the surface evaluation's time by node kind")
     ap.add_argument("--op-rounds", type=int, default=3)
     args = ap.parse_args(argv)
@@ -362,8 +365,8 @@ def main(argv=None):
         settings = dataclasses.replace(engine_settings, processes=False, threads=1, glossy_samples=0,
                                        visibility_grid=False, **extra)
         plain, n_changed, _ = bim.plain_colours(scene, settings)
-        names = ["plain colours", "textured"]
-        scenes = {"plain colours": plain, "textured": scene}
+        names = ["plain colours", args.interior_variant]
+        scenes = {"plain colours": plain, "textured": scene, "maps unlinked": bim.without_maps(scene)}
         args.lights = "the interior's"
     else:
         settings = RenderSettings(visibility_grid=False, processes=False, threads=1, **extra)
