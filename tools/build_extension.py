@@ -13,9 +13,13 @@
    into the cache build/wheels/ (never committed; reused when present);
 4. run Blender's extension tool, ``bl_pkg/cli/blender_ext.py`` from the bpy
    module, with this Python: ``validate`` on the staging directory,
-   ``build --split-platforms`` into dist/ (the semantics of
-   ``blender --command extension build --split-platforms``), then
-   ``validate`` on every zip.
+   ``build --split-platforms`` into a temporary folder inside dist/ (the
+   semantics of ``blender --command extension build --split-platforms``),
+   ``validate`` on every zip, then each renamed onto its name in dist/: a
+   failed build leaves the previous zips as they were.
+
+A cached wheel in build/wheels/ that is damaged (truncated, not a zip, a
+member failing its CRC) is removed with a warning and downloaded again.
 
 Prints the zips and their sizes. Exit status non-zero on any failure.
 """
@@ -31,6 +35,7 @@ import os
 import shutil
 import subprocess
 import sys
+import tempfile
 import tomllib
 import zipfile
 
@@ -130,11 +135,26 @@ def _wheel_tags(filename: str):
     return parts[-3], parts[-1]          # python tag, platform tag
 
 
+def wheel_damage(path: str) -> str | None:
+    """Why the wheel (a zip) at ``path`` cannot be used, or None: not a zip
+    (truncated, garbage bytes) or a member whose CRC fails."""
+    try:
+        with zipfile.ZipFile(path) as zf:
+            bad = zf.testzip()
+    except (zipfile.BadZipFile, OSError, EOFError) as exc:
+        return f"{type(exc).__name__}: {exc}"
+    return None if bad is None else f"member {bad} fails its CRC"
+
+
 def fetch_wheel(filename: str, offline: bool) -> str:
     """Path of a wheel the manifest lists, from the cache or pip download."""
     cached = os.path.join(WHEEL_CACHE, filename)
     if os.path.exists(cached):
-        return cached
+        damage = wheel_damage(cached)
+        if damage is None:
+            return cached
+        log(f"warning: the cached wheel {cached} is damaged ({damage}); it is removed and downloaded again")
+        os.remove(cached)
     if offline:
         raise SystemExit(f"error: {filename} is not in {WHEEL_CACHE} and --offline was given")
     py_tag, plat = _wheel_tags(filename)
@@ -152,6 +172,10 @@ def fetch_wheel(filename: str, offline: bool) -> str:
     if not os.path.exists(cached):
         got = sorted(os.listdir(WHEEL_CACHE))
         raise SystemExit(f"error: pip did not produce {filename} (cache holds {got}); update manifest.toml")
+    damage = wheel_damage(cached)
+    if damage is not None:
+        os.remove(cached)
+        raise SystemExit(f"error: the downloaded wheel {filename} is damaged ({damage}); removed, run again")
     return cached
 
 
@@ -187,26 +211,37 @@ def run_ext(blender_ext: str, *args) -> str:
 
 
 def build(platforms=None, offline=False, out_dir=DIST) -> list[str]:
+    """Build, validate and put in place the zips; returns their paths.
+
+    Blender's builder writes into a temporary folder inside ``out_dir``
+    (the same file system), every zip is validated there, then each is
+    renamed onto its final name (os.replace): a failed build or validation
+    leaves the zips ``out_dir`` held before byte-identical, and no temporary
+    folder. Zips of platforms not rebuilt are kept."""
     manifest = read_manifest()
     blender_ext = find_blender_ext()
     staging = stage(manifest, offline)
     log("validate staging: " + run_ext(blender_ext, "validate", staging))
     os.makedirs(out_dir, exist_ok=True)
     stem = f"{manifest['id']}-{manifest['version']}"
-    for old in glob.glob(os.path.join(out_dir, f"{stem}-*.zip")):
-        os.remove(old)
-    out = run_ext(blender_ext, "build", "--source-dir", staging, "--output-dir", out_dir, "--split-platforms")
-    log("build:\n" + "\n".join("    " + line for line in out.splitlines() if line.strip()))
-    zips = sorted(glob.glob(os.path.join(out_dir, f"{stem}-*.zip")))
-    if platforms:
-        wanted = {p.replace("-", "_") for p in platforms}
-        for z in zips:
-            if not any(z.endswith(f"-{w}.zip") for w in wanted):
-                os.remove(z)
-        zips = [z for z in zips if os.path.exists(z)]
-    for z in zips:
-        run_ext(blender_ext, "validate", z)
-        log(f"{os.path.relpath(z, ROOT)}: {os.path.getsize(z) / 1e6:.1f} MB, validated")
+    tmp_dir = tempfile.mkdtemp(prefix=".tmp-build-", dir=out_dir)
+    try:
+        out = run_ext(blender_ext, "build", "--source-dir", staging, "--output-dir", tmp_dir, "--split-platforms")
+        log("build:\n" + "\n".join("    " + line for line in out.splitlines() if line.strip()))
+        built = sorted(glob.glob(os.path.join(tmp_dir, f"{stem}-*.zip")))
+        if platforms:
+            wanted = {p.replace("-", "_") for p in platforms}
+            built = [z for z in built if any(z.endswith(f"-{w}.zip") for w in wanted)]
+        for z in built:
+            run_ext(blender_ext, "validate", z)
+        zips = []
+        for z in built:                       # every zip validated: now put in place
+            final = os.path.join(out_dir, os.path.basename(z))
+            os.replace(z, final)
+            zips.append(final)
+            log(f"{os.path.relpath(final, ROOT)}: {os.path.getsize(final) / 1e6:.1f} MB, validated")
+    finally:
+        shutil.rmtree(tmp_dir, ignore_errors=True)
     return zips
 
 
