@@ -167,7 +167,7 @@ def vpl_scene(scene, vpls: VPLs):
         oriented_intensity=np.ascontiguousarray(vpls.intensity, np.float32))
 
 
-def with_vpls(scene, vpls: VPLs, clamp: float, bounces: int | None = None):
+def with_vpls(scene, vpls: VPLs, clamp: float, bounces: int | None = None, cancel=None):
     """A shallow copy of ``scene`` lit by its own lights and the VPLs: the
     VPLs are appended to the oriented group (Scene.n_vpl of them, last) and
     their G is clamped at the distance ``clamp`` (Scene.vpl_clamp).
@@ -180,10 +180,15 @@ def with_vpls(scene, vpls: VPLs, clamp: float, bounces: int | None = None):
     (Scene.vpl_level = l; the VPLs traced: 0), each level's own light set
     and hence its own tree (lightsets._with_vpl_levels), so the camera
     points' VPL tree stays the one over every VPL (Scene.n_vpl counts the
-    copies, Scene.n_vpl_traced not)."""
+    copies, Scene.n_vpl_traced not).
+    cancel: checked (cancel.check) at the start, before each of the three
+    concatenations and before Scene.validate, its longest step (about 1 s of 4 s at 4.2M
+    VPLs with the copies, two shared cores at load 21); it changes no
+    array."""
     if scene.n_vpl:
         raise ValueError("with_vpls: the scene already holds VPLs")
     from .lightsets import COMPENSATION_LEVELS, vpl_groups
+    check_cancel(cancel)
     light = np.arange(len(vpls))                   # (n_vpl,) each VPL light's index into vpls
     level = None
     if bounces is not None:
@@ -192,16 +197,20 @@ def with_vpls(scene, vpls: VPLs, clamp: float, bounces: int | None = None):
                            for lv in range(1, min(k, COMPENSATION_LEVELS) + 1)]
         light = np.concatenate(parts)
         level = np.concatenate([np.full(p.size, lv, np.int32) for lv, p in enumerate(parts)])
-    cat = lambda a, b: np.ascontiguousarray(np.concatenate([a, b[light]]), np.float32)
+    def cat(a, b):
+        check_cancel(cancel)
+        return np.ascontiguousarray(np.concatenate([a, b[light]]), np.float32)
     source = getattr(vpls, "source", None)
-    return dataclasses.replace(
+    out = dataclasses.replace(
         scene,
         oriented_position=cat(scene.oriented_position, vpls.position),
         oriented_normal=cat(scene.oriented_normal, vpls.normal),
         oriented_intensity=cat(scene.oriented_intensity, vpls.intensity),
         n_vpl=int(light.size), vpl_clamp=float(clamp),
         vpl_light_group=vpl_groups(scene, None if source is None else np.asarray(source)[light]),
-        vpl_level=level, vpl_bounces=0 if bounces is None else int(bounces)).validate()
+        vpl_level=level, vpl_bounces=0 if bounces is None else int(bounces))
+    check_cancel(cancel)
+    return out.validate()
 
 
 # --------------------------------------------------------------------------

@@ -672,8 +672,8 @@ class Renderer:
                 # within the bounce limit, depth <= k - l, in trees of their
                 # own (with_vpls, lightsets._with_vpl_levels); the camera
                 # points' VPL tree is the one over every VPL
-                scene = (with_vpls(self.scene, vpls, clamp, settings.indirect_bounces if compensated else None)
-                         if len(vpls) else self.scene)
+                scene = (with_vpls(self.scene, vpls, clamp, settings.indirect_bounces if compensated else None,
+                                   cancel=cancel) if len(vpls) else self.scene)
                 forest = LightForest.build(scene, seed=self.seed, cancel=cancel) if len(vpls) else self.forest
             self._setups[key] = LightSetup(scene, forest, vpls)
         return self._setups[key]
