@@ -113,13 +113,33 @@ def bake_key(node, out_socket, mesh, resolution=BAKE_RESOLUTION) -> str:
     return h.hexdigest()[:16]
 
 
+def image_damage(image, width: int, height: int) -> str | None:
+    """Why a cached bake (a packed float image made by this module or
+    bake_world.py) cannot be used, or None: no pixels (its packed data
+    unreadable), a size other than the bake's (width x height), or pixels
+    that are NaN or infinite."""
+    w, h = image.size
+    if w * h == 0 or len(image.pixels) == 0:
+        return "no pixels: its packed data cannot be read"
+    if (w, h) != (width, height):
+        return f"{w} x {h} pixels, the bake makes {width} x {height}"
+    px = np.empty(w * h * image.channels, np.float32)
+    image.pixels.foreach_get(px)
+    bad = int(np.count_nonzero(~np.isfinite(px)))
+    if bad:
+        return f"{bad} pixel values are NaN or infinite"
+    return None
+
+
 def baked_image(material, node, out_socket):
-    """The baked image of (material, node, output) or None (nodes.py)."""
+    """The baked image of (material, node, output) or None (nodes.py); a
+    damaged one (image_damage) is None: the socket renders unbaked, with
+    nodes.py's warning, until bake_procedurals bakes it again."""
     for image in bpy.data.images:
         if image.name.startswith(PREFIX) and image.get("lightcuts_material") == material.name \
                 and image.get("lightcuts_node") == node.name and image.get("lightcuts_socket") == out_socket.identifier \
                 and image.get("lightcuts_valid", False):
-            return image
+            return image if image_damage(image, BAKE_RESOLUTION, BAKE_RESOLUTION) is None else None
     return None
 
 
@@ -161,6 +181,11 @@ def bake_procedurals(scene, resolution=BAKE_RESOLUTION) -> tuple[int, list[str]]
             _invalidate(material)
             keep = []
             for node, out in sources:
+                damaged = bake_average.stored_damage(material, node, out)
+                if damaged is not None:
+                    warnings.append(f"Material '{mat_name}': the cached average '{damaged[0]}' of node '{node.name}' "
+                                    f"output '{out.name}' is damaged ({damaged[1]}); it was averaged again")
+                    del material[damaged[0]]
                 value, fail, now = bake_average.average_socket(scene, objects, material, node, out, _bake_one,
                                                                why)
                 if value is None:
@@ -180,8 +205,16 @@ def bake_procedurals(scene, resolution=BAKE_RESOLUTION) -> tuple[int, list[str]]
             name = PREFIX + key
             image = bpy.data.images.get(name)
             if image is not None and image.get("lightcuts_valid", False):
-                _tag(image, material, node, out)
-                continue
+                damage = image_damage(image, resolution, resolution)
+                if damage is None:
+                    _tag(image, material, node, out)
+                    continue
+                # a damaged cached bake: removed, baked again, said
+                warnings.append(f"Material '{mat_name}': the cached bake '{name}' of node '{node.name}' output "
+                                f"'{out.name}' is damaged ({damage}); it was baked again")
+                bpy.data.images.remove(image)
+            elif image is not None:
+                bpy.data.images.remove(image)     # (a stale image of that name: the new bake takes the name)
             image = _bake_one(scene, ob, material, node, out, name, resolution)
             if image is None:
                 warnings.append(f"Material '{mat_name}': the bake of '{node.name}' output '{out.name}' failed")

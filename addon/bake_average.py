@@ -57,16 +57,46 @@ def stored_average(material, node, out):
     """[r, g, b] of (material, node, output) made by the last bake_procedurals,
     or None (nodes.py)."""
     prop = material.get(_key(material, node, out)) if material is not None else None
-    if prop is None or not prop.get("valid", False):
+    if prop is None or value_damage(prop) is not None or not prop.get("valid", False):
         return None
     return [float(x) for x in prop["value"]]
+
+
+def stored_damage(material, node, out) -> tuple[str, str] | None:
+    """(the ID property's name, why it is damaged: value_damage) of the
+    stored average of (material, node, output), None when there is none or
+    it is sound."""
+    name = _key(material, node, out)
+    prop = material.get(name)
+    if prop is None:
+        return None
+    damage = value_damage(prop)
+    return None if damage is None else (name, damage)
+
+
+def value_damage(prop) -> str | None:
+    """Why a stored average (the ID property {"key", "value", "valid",
+    "why"}) cannot be used, or None: no value, not 3 numbers, a NaN or an
+    infinity (a file edited by a script, a property of another version)."""
+    if not hasattr(prop, "get"):
+        return f"a {type(prop).__name__}, not the average's record"
+    try:
+        value = prop.get("value")
+        rgb = np.asarray(list(value) if value is not None else [], np.float64)
+    except (TypeError, ValueError) as exc:
+        return f"its value is not numbers ({type(exc).__name__}: {exc})"
+    if rgb.shape != (3,):
+        return f"its value has {rgb.size} numbers, not 3"
+    if not np.all(np.isfinite(rgb)):
+        return "its value is NaN or infinite"
+    return None
 
 
 def invalidate(material, keep=()):
     """Marks the material's averages stale, but the ID property names in keep."""
     for name in list(material.keys()):
-        if name.startswith(PROPERTY) and name not in keep:
-            material[name]["valid"] = False
+        if name.startswith(PROPERTY) and name not in keep and hasattr(material[name], "get"):
+            material[name]["valid"] = False      # (a damaged one: bake.bake_procedurals says and drops it)
 
 
 def reads_uvs(node) -> bool:
@@ -179,7 +209,7 @@ def average_socket(scene, objects, material, node, out, bake_one, why=""):
     name = _key(material, node, out)
     key = average_key(node, out, objects)
     prop = material.get(name)
-    if prop is not None and prop.get("key") == key:
+    if prop is not None and prop.get("key") == key and value_damage(prop) is None:
         material[name]["valid"] = True
         return [float(x) for x in prop["value"]], None, False
     total, weight = np.zeros(3), 0.0
@@ -215,7 +245,7 @@ def largest(objects, limit=None):
 
 def stored_reason(material, node, out) -> str:
     prop = material.get(_key(material, node, out)) if material is not None else None
-    return str(prop.get("why", "")) if prop is not None else ""
+    return str(prop.get("why", "")) if prop is not None and hasattr(prop, "get") else ""
 
 
 def _object_sums(scene, ob, fit, material, node, out, bake_one):

@@ -101,7 +101,7 @@ def baked_sun_patch(world, width: int):
     world's baked sun patch, or None."""
     key = world_key(world, width)
     image = bpy.data.images.get(SUN_PREFIX + key) if key is not None else None
-    if image is None or not image.get("lightcuts_valid", False):
+    if image is None or not image.get("lightcuts_valid", False) or cache_damage(world, width, key) is not None:
         return None
     w, h = image.size[:]
     buf = np.empty(w * h * image.channels, np.float32)
@@ -139,7 +139,34 @@ def baked_world_image(world, width: int):
     if key is None:
         return None
     image = bpy.data.images.get(PREFIX + key)
-    return image if image is not None and image.get("lightcuts_valid", False) else None
+    if image is None or not image.get("lightcuts_valid", False):
+        return None
+    return image if cache_damage(world, width, key) is None else None   # damaged: bake_world bakes again
+
+
+def cache_damage(world, width: int, key: str) -> str | None:
+    """Why the valid cached bake ``LC world <key>`` (and its sun patch when
+    the disc was split off) cannot be used, or None (bake.image_damage:
+    unreadable packed data, another size, NaN pixels; a patch missing or
+    its frame not 9 finite numbers)."""
+    from lightcuts_core import sun_patch
+    from .bake import image_damage
+    image = bpy.data.images.get(PREFIX + key)
+    damage = image_damage(image, width, width // 2)
+    if damage is not None or not image.get("lightcuts_sun_split", False):
+        return damage
+    patch = bpy.data.images.get(SUN_PREFIX + key)
+    if patch is None or not patch.get("lightcuts_valid", False):
+        return f"its sun patch '{SUN_PREFIX + key}' is missing"
+    damage = image_damage(patch, sun_patch.PATCH_SIZE, sun_patch.PATCH_SIZE)
+    if damage is None:
+        try:
+            frame = np.asarray(patch.get("lightcuts_sun_frame"), np.float64)
+            ok = frame.shape == (9,) and np.all(np.isfinite(frame))
+        except (TypeError, ValueError):
+            ok = False
+        damage = None if ok else "its frame is not 9 finite numbers"
+    return None if damage is None else f"its sun patch '{SUN_PREFIX + key}': {damage}"
 
 
 def _bake_mesh(direction):
@@ -247,8 +274,16 @@ def bake_world(scene, width: int):
         return None, False, None
     name = PREFIX + key
     image = bpy.data.images.get(name)
+    damaged = None
     if image is not None and image.get("lightcuts_valid", False):
-        return image, False, None
+        damage = cache_damage(world, width, key)
+        if damage is None:
+            return image, False, None
+        # a damaged cached bake: removed (with its patch), baked again, said
+        damaged = f"World '{world.name}': the cached bake '{name}' of its node graph is damaged ({damage}); it was baked again"
+        for old in (image, bpy.data.images.get(SUN_PREFIX + key)):
+            if old is not None:
+                bpy.data.images.remove(old)
     height = width // 2
     disc, _ = sun_disc(world, world_export.graph_bake_sources(world))
     image = _new_image(name, width, height)
@@ -307,4 +342,4 @@ def bake_world(scene, width: int):
     image["lightcuts_sun_split"] = patch is not None
     image["lightcuts_sun_why"] = why or ""
     image["lightcuts_valid"] = True
-    return image, True, None
+    return image, True, damaged
