@@ -118,3 +118,35 @@ def test_a_damaged_average_is_averaged_again_with_a_warning(addon, damage):
     assert len(damaged) == 1 and name in damaged[0] and node_name in damaged[0], warnings
     assert stored_average(material, node, out) == first
     assert bake_procedurals(scene)[0] == 0 and not any("damaged" in w for w in bake_procedurals(scene)[1])
+
+
+@pytest.mark.parametrize("damage", ["patch_nan", "patch_removed", "frame_garbage"])
+def test_a_damaged_sun_patch_bakes_the_world_again(addon, damage):
+    """A sky whose sun disc is split off into ``LC world sun <key>``
+    (bake_world.py): a damaged patch makes the whole world's bake stale (the
+    map alone lacks the disc): not read, baked again with a warning."""
+    from lightcuts_addon import bake_world
+    scene = env_scenes.build_env_scene("sky_multiple_sun")
+    image, now, warning = bake_world.bake_world(scene, 64)
+    assert image is not None and now and warning is None and image.get("lightcuts_sun_split"), warning
+    key = image.name[len(bake_world.PREFIX):]
+    patch = bpy.data.images[bake_world.SUN_PREFIX + key]
+    first_map, first_patch = _pixels(image).copy(), _pixels(patch).copy()
+    if damage == "patch_nan":
+        _damage_image(patch, "nan")
+    elif damage == "patch_removed":
+        bpy.data.images.remove(patch)
+    else:
+        patch["lightcuts_sun_frame"] = [1.0, 2.0]
+    assert bake_world.baked_world_image(scene.world, 64) is None
+    assert bake_world.baked_sun_patch(scene.world, 64) is None
+    image, now, warning = bake_world.bake_world(scene, 64)
+    try:
+        assert now and warning is not None and "damaged" in warning and "sun patch" in warning, warning
+        np.testing.assert_array_equal(_pixels(image), first_map)
+        np.testing.assert_array_equal(_pixels(bpy.data.images[bake_world.SUN_PREFIX + key]), first_patch)
+        assert bake_world.bake_world(scene, 64)[1:] == (False, None)
+    finally:
+        for name in (image.name, bake_world.SUN_PREFIX + key):
+            if name in bpy.data.images:
+                bpy.data.images.remove(bpy.data.images[name])
