@@ -3,7 +3,7 @@
     .venv/bin/python -m tools.bench.gi [--scale 50] [--samples 16,64,256]
         [--ref-samples 1024] [--diffuse] [--visibility-grid] [--cache DIR] [--blend FILE] [--save DIR]
         [--vpl-clamp M] [--compensation K] [--seeds 0,1] [--caustics on|off] [--transparent file|N]
-        [--interleave R] [--ref-supersample K]
+        [--interleave R] [--ref-supersample K] [--variant "PROP=VALUE ..."]
 
 On blend_scenes/conference.blend (24 area lights, Lightcuts light budget
 4,000; 640 x 480 at --scale 100), all in one run:
@@ -57,6 +57,14 @@ CPU seconds of each side (over the rounds and the first timings) give the
 "interleaved" ratios, steadier on a shared machine than one timing each
 taken minutes apart (tools/bench/timers.py: best of, interleaved).
 
+With --variant "PROP=VALUE ..." (repeatable; PROP a property of
+scene.lightcuts, e.g. "vpl_budget=16000 vpl_compensation=8") Lightcuts' GI
+is also rendered with those settings at every seed, and its errors, luminance
+ratio, noise / systematic split and equal-error ratios are printed beside
+the defaults'; with --interleave each round renders the defaults, then each
+variant, then Cycles, so that old and new settings are timed in one run
+against the same Cycles timings.
+
 With --seeds s0,s1,... Lightcuts' GI image is rendered once per seed (the
 engine's seed: the VPLs, the compensation's and the glossy rays' random
 numbers) and its error split into noise and what stays the same whatever
@@ -76,6 +84,7 @@ plus the CPU seconds of its worker processes (stats "worker_cpu_seconds").
 from __future__ import annotations
 
 import argparse
+import ast
 import dataclasses
 import hashlib
 import importlib
@@ -201,7 +210,21 @@ def transparent_bounces(args, scene):
     return int(scene.cycles.transparent_max_bounces)
 
 
-def render_lightcuts(args, use_indirect, tmp, seed=None):
+def parse_variant(text):
+    """{property: value} of scene.lightcuts from "PROP=VALUE PROP=VALUE"
+    (values as Python literals: ints, floats, True / False)."""
+    props = {}
+    for item in text.split():
+        name, _, value = item.partition("=")
+        if not value:
+            raise ValueError(f"--variant: expected PROP=VALUE, got {item!r}")
+        props[name] = ast.literal_eval(value)
+    return props
+
+
+def render_lightcuts(args, use_indirect, tmp, seed=None, props=None, tag=""):
+    """(image, stats) of the Lightcuts engine; props: {property: value} of
+    scene.lightcuts set last (a --variant), tag: added to the file name."""
     scene = open_scene(args.blend, args.scale, args.diffuse)
     scene.render.engine = "LIGHTCUTS"
     if seed is not None:
@@ -214,7 +237,11 @@ def render_lightcuts(args, use_indirect, tmp, seed=None):
     if args.compensation is not None:
         scene.lightcuts.vpl_compensation = int(args.compensation)
     scene.lightcuts.use_visibility_grid = bool(args.visibility_grid)   # explicit: plain cuts by default
-    name = f"gi{'' if seed is None else f'_seed{seed}'}" if use_indirect else "direct"
+    for key, value in (props or {}).items():
+        if not hasattr(scene.lightcuts, key):
+            raise ValueError(f"--variant: scene.lightcuts has no property {key!r}")
+        setattr(scene.lightcuts, key, value)
+    name = (f"gi{tag}{'' if seed is None else f'_seed{seed}'}" if use_indirect else "direct")
     scene.render.filepath = os.path.join(tmp, f"lightcuts_{name}.exr")
     img, stats, _ = timed_engine_render(scene)
     stats["light_budget"] = int(scene.lightcuts.light_budget)
@@ -319,7 +346,10 @@ def main(argv=None):
     parser.add_argument("--seeds", default=None,
                         help="Lightcuts GI at each of these seeds (e.g. 0,1): its error split into noise and "
                              "systematic (default: one render at the scene's seed)")
+    parser.add_argument("--variant", action="append", default=[],
+                        help="Lightcuts GI also with these scene.lightcuts settings, 'PROP=VALUE ...' (repeatable)")
     args = parser.parse_args(argv)
+    variants = [(text, parse_variant(text)) for text in args.variant]
     sweep = [int(s) for s in args.samples.split(",") if s.strip()]
     if args.ref_supersample < 1 or args.ref_supersample % 2 == 0:
         parser.error("--ref-supersample must be odd")
@@ -351,6 +381,15 @@ def main(argv=None):
                   f"{gi['time_cpu']:.1f} CPU s (VPLs {gi.get('time_vpl_generation', 0):.1f} s), clamp "
                   f"{gi['vpl_clamp']:.3f} m removes {100 * gi['vpl_clamped_energy']:.2f}% of the VPLs' light",
                   flush=True)
+        variant_runs = []
+        for vi, (text, props) in enumerate(variants):
+            runs = []
+            for seed in seeds:
+                img, st = render_lightcuts(args, True, tmp, seed, props, tag=f"_v{vi}")
+                runs.append((seed, img, st))
+                print(f"  lightcuts GI [{text}]{'' if seed is None else f' seed {seed}'}: {st['vpls']:,} VPLs, "
+                      f"cut {st['cut_mean']:.1f}, {st['time_cpu']:.1f} CPU s", flush=True)
+            variant_runs.append((text, props, runs))
         _, gi_img, gi = gi_runs[0]
         # Cycles' sweep against the converged render of its own pixel (samples over +-0.015 px),
         # Lightcuts' one ray at the pixel centre against the --ref-supersample reference's
@@ -422,45 +461,75 @@ def main(argv=None):
                   f"{t_eq:.1f} s / {cpu_eq:.1f} CPU s against Lightcuts' {gi['time_blender_total']:.1f} s / "
                   f"{gi['time_cpu']:.1f} CPU s: Cycles takes x{t_eq / gi['time_blender_total']:.2f} "
                   f"(CPU x{cpu_eq / gi['time_cpu']:.2f}).")
-    if rows and args.interleave > 0:
-        interleaved_ratios(args, rows, gi_runs[0][0], gi["time_cpu"], errors)
-    if len(gi_runs) > 1:
-        split_error(gi_runs, ref, ref_noise, corrected)
+    configs = [("defaults", None, gi_runs, errors)]
+    for text, props, runs in variant_runs:
+        img = runs[0][1]
+        v_errors = {"relative RMSE, corrected": corrected(rel_rmse(img, ref)), "mean relative error": mean_rel_err(img, ref)}
         if ref is not ref_c:
-            print("  against the 1x reference:")
-            split_error(gi_runs, ref_c, ref_noise_c, corrected_c)
+            v_errors.update({"relative RMSE, corrected, against the 1x reference": corrected_c(rel_rmse(img, ref_c)),
+                             "mean relative error, against the 1x reference": mean_rel_err(img, ref_c)})
+        configs.append((text, props, runs, v_errors))
+    if variant_runs:
+        print()
+        print("| Lightcuts GI | cut (first seed) | CPU s (first seed) | RMSE corr. per seed | mean rel. per seed | "
+              "lum. / Cycles per seed, their mean |")
+        print("|---|---:|---:|---:|---:|---:|")
+        yref = float((ref @ LUMINANCE64).sum())
+        for text, _, runs, _ in configs:
+            lums = [float((img @ LUMINANCE64).sum()) / yref for _, img, _ in runs]
+            print(f"| {text} | {runs[0][2]['cut_mean']:.1f} | {runs[0][2]['time_cpu']:.1f} | "
+                  + " / ".join(f"{100 * corrected(rel_rmse(img, ref)):.2f}" for _, img, _ in runs) + "% | "
+                  + " / ".join(f"{100 * mean_rel_err(img, ref):.2f}" for _, img, _ in runs) + "% | "
+                  + " / ".join(f"{v:.4f}" for v in lums) + f", {np.mean(lums):.4f} |")
+    if rows and args.interleave > 0:
+        interleaved_ratios(args, rows, gi_runs[0][0], configs)
+    for text, _, runs, _ in configs:
+        if len(runs) > 1:
+            if variant_runs:
+                print(f"[{text}]")
+            split_error(runs, ref, ref_noise, corrected)
+            if ref is not ref_c:
+                print("  against the 1x reference:")
+                split_error(runs, ref_c, ref_noise_c, corrected_c)
     print(f"({CREDIT}.)")
 
 
-def interleaved_ratios(args, rows, seed, lc_cpu, errors):
+def interleaved_ratios(args, rows, seed, configs):
     """Cycles' CPU at Lightcuts' errors over Lightcuts' CPU, from timings
     taken alternately (module docstring, --interleave): args.interleave
-    rounds of one Lightcuts GI render at ``seed`` and one Cycles render at
-    each sweep point the equal-error extrapolation uses, the smallest CPU
-    seconds of each (the sweep's and the GI render's first timings
-    included), so that a change of the machine's load touches both sides
-    alike. errors: {label: Lightcuts' error} for cycles_at_equal_error."""
-    eqs = {label: cycles_at_equal_error(rows, e, 3 if "RMSE" in label else 4) for label, e in errors.items()}
-    points = sorted({eq[0] for eq in eqs.values() if eq is not None})
+    rounds of one Lightcuts GI render at ``seed`` per configuration (the
+    defaults, then each --variant) and one Cycles render at each sweep
+    point the equal-error extrapolations use, the smallest CPU seconds of
+    each (the sweep's and the GI renders' first timings included), so that
+    a change of the machine's load touches every side alike. configs:
+    [(label, scene.lightcuts props or None, [(seed, image, stats)], {error
+    label: Lightcuts' error})]."""
+    eqs = [{label: cycles_at_equal_error(rows, e, 3 if "RMSE" in label else 4) for label, e in errors.items()}
+           for *_, errors in configs]
+    points = sorted({eq[0] for per in eqs for eq in per.values() if eq is not None})
     cpu = {n: [r[5] for r in rows if r[0] == n] for n in points}
-    lc = [lc_cpu]
+    lc = [[runs[0][2]["time_cpu"]] for _, _, runs, _ in configs]
     with tempfile.TemporaryDirectory() as scratch:
         for _ in range(args.interleave):
-            _, st = render_lightcuts(args, True, scratch, seed)
-            lc.append(st["time_cpu"])
+            for i, (_, props, _, _) in enumerate(configs):
+                _, st = render_lightcuts(args, True, scratch, seed, props, tag=f"_v{i}")
+                lc[i].append(st["time_cpu"])
             for n in points:
                 cpu[n].append(render_cycles(args, n, 3, scratch)[2])
-    print(f"Interleaved ({args.interleave} more rounds; smallest CPU s): Lightcuts GI {min(lc):.1f} "
-          f"(all: {', '.join(f'{c:.1f}' for c in lc)})"
+    print(f"Interleaved ({args.interleave} more rounds; smallest CPU s): "
+          + ", ".join(f"Lightcuts GI{'' if len(configs) == 1 else f' [{c[0]}]'} {min(t):.1f} "
+                      f"(all: {', '.join(f'{x:.1f}' for x in t)})" for c, t in zip(configs, lc))
           + "".join(f", Cycles {n} spp {min(cpu[n]):.1f} (all: {', '.join(f'{c:.1f}' for c in cpu[n])})"
                     for n in points) + ".")
-    for label, eq in eqs.items():
-        if eq is None:
-            continue
-        n, n_eq = eq[0], eq[1]
-        print(f"Cycles at equal error ({label} {100 * errors[label]:.2f}%), interleaved: {n_eq:.0f} spp x "
-              f"{min(cpu[n]) / n:.3f} CPU s per sample = {min(cpu[n]) * n_eq / n:.1f} CPU s against Lightcuts' "
-              f"{min(lc):.1f}: CPU x{min(cpu[n]) * n_eq / n / min(lc):.2f}.")
+    for (text, _, _, errors), per, t in zip(configs, eqs, lc):
+        for label, eq in per.items():
+            if eq is None:
+                continue
+            n, n_eq = eq[0], eq[1]
+            print(f"Cycles at equal error ({label} {100 * errors[label]:.2f}%){'' if len(configs) == 1 else f' [{text}]'}, "
+                  f"interleaved: {n_eq:.0f} spp x {min(cpu[n]) / n:.3f} CPU s per sample = "
+                  f"{min(cpu[n]) * n_eq / n:.1f} CPU s against Lightcuts' {min(t):.1f}: CPU "
+                  f"x{min(cpu[n]) * n_eq / n / min(t):.2f}.")
 
 
 def split_error(gi_runs, ref, ref_noise, corrected):
