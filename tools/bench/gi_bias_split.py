@@ -69,6 +69,9 @@ def main(argv=None):
     parser.add_argument("--unclamped", type=float, default=1e-4, help="the 'no clamp' distance in metres")
     parser.add_argument("--set", action="append", default=[],
                         help="NAME=VALUE of lightcuts_core.settings.Settings for every render (e.g. vpl_count=64000)")
+    parser.add_argument("--no-exact-compensation", action="store_true",
+                        help="skip E_k (the slowest render): the clamp and the compensation's cuts reported together, "
+                             "L_k - L_0 - (E_u - E_c)")
     parser.add_argument("--per-bounce", default=None, help="bounce limits k, e.g. 1,2,3: the VPL model per bounce")
     parser.add_argument("--cycles-samples", type=int, default=256)
     parser.add_argument("--cycles-dir", default="/tmp/gi_bias_split_cycles")
@@ -137,9 +140,14 @@ def main(argv=None):
         _, eu = run(f"seed {seed} exact, clamp {args.unclamped:g} m", seed=seed, reference=True,
                     vpl_compensation=0, vpl_clamp=args.unclamped)
         _, ec = run(f"seed {seed} exact, clamp, no compensation", seed=seed, reference=True, vpl_compensation=0)
-        _, ek = run(f"seed {seed} exact, clamp, compensated", seed=seed, reference=True)
+        if args.no_exact_compensation:
+            ek = None
+        else:
+            _, ek = run(f"seed {seed} exact, clamp, compensated", seed=seed, reference=True)
         _, l0 = run(f"seed {seed} Lightcuts, no compensation", seed=seed, vpl_compensation=0)
         _, lk = run(f"seed {seed} Lightcuts, compensated", seed=seed)
+        if ek is None:      # the clamp after compensation and the compensation's cuts in one term
+            ek = eu
         parts = dict(model=eu - ci, clamp=ek - eu, cut0=l0 - ec, cutk=(lk - l0) - (ek - ec), total=lk - ci,
                      lk=lk, eu=eu, removed=eu - ec)
         s = ci.mean()
@@ -157,7 +165,9 @@ def main(argv=None):
     for k, name in (("model", "VPL model: exact unclamped VPL sums - Cycles"),
                     ("clamp", "clamp after compensation: exact compensated - exact unclamped"),
                     ("cut0", "cuts over the clamped VPLs: Lightcuts - exact, no compensation"),
-                    ("cutk", "cuts at the compensation points: Lightcuts' compensation - exact's"),
+                    ("cutk", "cuts at the compensation points: Lightcuts' compensation - exact's"
+                     + (" (with --no-exact-compensation: Lightcuts' compensation - the clamp's removed light)"
+                        if args.no_exact_compensation else "")),
                     ("total", "Lightcuts' indirect - Cycles (the sum of the four)")):
         m, se = share(np.concatenate(rows[k]), s)
         print(f"  {name}: {m:+.2f} +- {se:.2f}%")
