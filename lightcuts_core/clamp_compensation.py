@@ -61,6 +61,7 @@ import numpy as np
 
 from .instant_radiosity import _cosine_directions
 from .lightsets import COMPENSATION_LEVELS, compensation_objects
+from .path_state import DIFFUSE, REFLECT, PathState
 from .shadow import TRANSPARENT_SHADOW_LAYERS
 from .shading import ShadingPoints
 from .specular import CameraPaths, _concat_points, _mix, _uniform
@@ -185,7 +186,12 @@ def _level(points, point_ids, k, scene, tracer, tri_normal_geo, surface_points, 
         near = (hits.tri >= 0) & np.isfinite(hits.t) & (travelled - offset + hits.t < d_min)
         hits.tri[~near] = -1
         # (a cosine bounce's pdf cos / pi < 8: Cycles' Bevel is sd->N there, min_ray_pdf)
-        hit, y, surf = surface_points(scene, tri_normal_geo, origin, direction, hits,
+        # y is reached by a diffuse-scattered ray, ``level`` diffuse bounces from the
+        # camera point (Light Path; no Principled specular layer there, Reflective
+        # Caustics being off: node_programs/ops_bsdf._principled)
+        path = PathState.of(origin.shape[0], DIFFUSE | REFLECT, bounce=level, diffuse=level, transparent=layer,
+                            ray_length=np.asarray(hits.t, np.float32))
+        hit, y, surf = surface_points(scene, tri_normal_geo, origin, direction, hits, path=path,
                                       min_ray_pdf=np.zeros(origin.shape[0]))
         if hit.size == 0:
             break

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import microfacet
+from .. import microfacet, path_state
 from .closures import Bundle
 from .context import _normal_arg
 from .op_table import _op
@@ -43,6 +43,12 @@ def _principled(ctx, args, p):
       A_c), A = E(mu_o) W mix(F0 T, 1, s(mu_o)) the layer's albedo at the
       view (Cycles' closure_layering_weight of bsdf_albedo; s the remap's
       mean over the lobe, microfacet.remap_s).
+    - Reflective Caustics off, as the engine renders (addon/export/light_paths.py):
+      at a point reached by a diffuse-scattered ray (ctx.path's DIFFUSE flag:
+      a VPL's particle hit, a compensation point) Cycles sets up neither the
+      metal nor the dielectric specular closure (closure.h: reflective_caustics
+      = caustics_reflective || !(path_flag & PATH_RAY_DIFFUSE)), so the
+      diffuse base there is w Base Color, not attenuated by the layer's albedo.
     - glass (Transmission): Fresnel R = mix(F0 T, 1, s), s = (F_d - F0) /
       (1 - F0), refraction (1 - R) sqrt(Base Color) per channel (Cycles'
       generalized Schlick glass; add_rough_dielectric's fresnel_scale)."""
@@ -64,9 +70,11 @@ def _principled(ctx, args, p):
     clamped = np.minimum(base, 1)
     mu = np.clip(np.abs(np.einsum("ij,ij->i", normal, ctx.incoming)), 0, 1)
     zero = np.zeros((n, 3), np.float32)
+    # reflective_caustics = caustics_reflective (off) || !(path_flag & PATH_RAY_DIFFUSE)
+    reflective = (np.asarray(ctx.path.flags) & path_state.DIFFUSE) == 0          # (P,) bool
     # metal: F = mix(F0, 1, (1-c)^5) - e c (1-c)^6 (A = F0, B = 1 - F0, E = e),
     # W with F_ss = mix(F0, 1, 1/21) - e / 126
-    wm = alpha * metallic
+    wm = alpha * metallic * reflective
     if np.any(wm > 0):
         e82 = microfacet.f82_tint_b(clamped, np.minimum(tint, 1))
         fss = np.clip(clamped + (1 - clamped) / 21 - e82 / 126, 0, 1)
@@ -89,7 +97,7 @@ def _principled(ctx, args, p):
     f0 = np.where(adjust, f0 * 2 * level, f0)
     eta = np.where(adjust, microfacet.ior_from_f0(f0), ior)
     f0r = microfacet.f0_from_ior(eta)                      # F0 of eta (f0 unless clamped at 0.99)
-    layer = eta != 1.0
+    layer = (eta != 1.0) & reflective          # no specular layer, no attenuation below it, where not
     f0t = np.clip(f0[:, None] * tint, 0, 1)                # Cycles saturates F0 T
     # mix(f0 T, 1, (F_d - f0r) / (1 - f0r)) = A + C F_d
     cc = (1 - f0t) / np.maximum(1 - f0r, 1e-6)[:, None]

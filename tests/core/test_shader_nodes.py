@@ -264,6 +264,31 @@ def test_principled_terms_finite_at_every_roughness(roughness):
     assert np.all((terms.specular >= 1 - 1e-6) & (terms.specular <= 1.6))
 
 
+@pytest.mark.parametrize("metallic", [0.0, 0.5])
+def test_principled_after_a_diffuse_bounce_has_no_specular_layer(metallic):
+    """Reflective Caustics off, as the engine renders: at a point reached by
+    a diffuse-scattered ray (a VPL's particle hit, a compensation point)
+    Cycles sets up neither the metal nor the dielectric specular closure
+    (svm/closure.h, reflective_caustics), so the diffuse base is (1 - m)
+    Base Color, not attenuated by the layer's albedo; at a camera hit it is
+    (the direct light's convention, unchanged)."""
+    from lightcuts_core.path_state import PathState
+    ops = [sn.Op("principled", 0, [[0.8, 0.6, 0.4], [metallic], [0.4], [1.5], [1.0], None, [0.5],
+                                   [1.0, 1.0, 1.0], [0.0], [0.0, 0.0, 0.0], [0.0]])]
+    prog = sn.Program(ops, 1, 0)
+    mu = np.linspace(0.05, 1.0, 7).astype(np.float32)
+    n = np.tile(np.array([[0, 0, 1.0]], np.float32), (7, 1))
+    inc = np.stack([np.sqrt(1 - mu ** 2), np.zeros(7), mu], 1).astype(np.float32)
+    camera = sn.evaluate(prog, sn.Context(7, n, n, n, inc, None, lambda name: None))
+    bounce = sn.evaluate(prog, sn.Context(7, n, n, n, inc, None, lambda name: None,
+                                          path=PathState.diffuse_bounce(7)))
+    base = (1 - metallic) * np.array([0.8, 0.6, 0.4])
+    np.testing.assert_allclose(bounce.diffuse, np.tile(base, (7, 1)), rtol=1e-6)
+    # from the camera the layer takes its albedo, more at grazing views
+    assert np.all(camera.diffuse < bounce.diffuse - 1e-3)
+    assert camera.diffuse[0, 0] < camera.diffuse[-1, 0]
+
+
 def test_materials_alike_are_evaluated_in_one_batch(monkeypatch):
     """Programs that differ only in their constants (surface._batches: the
     same closures wired alike, no per-point input) are evaluated together,
