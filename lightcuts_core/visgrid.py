@@ -1064,20 +1064,10 @@ def _forest_lights(scene, forest):
 
 
 def _scene_bounds(scene):
-    """scene.bounds() (min (3,), max (3,) float64 of the triangles' vertices),
-    kept per triangle array: per coordinate, a 1-D reduction of every third
-    float (the same values; the night city's 2.46M triangles 0.44 -> 0.03
-    CPU s against Scene.bounds' axis-0 reduction of a (3T, 3) array)."""
-    c = _tri_cache(scene.tri_vertices)
-    if "bounds" not in c:
-        v = np.asarray(scene.tri_vertices)
-        if v.shape[0] == 0:
-            c["bounds"] = scene.bounds()
-        else:
-            flat = np.ascontiguousarray(v).reshape(-1)                          # (9T,) x y z x y z ...
-            c["bounds"] = (np.array([flat[k::3].min() for k in range(3)], np.float64),
-                           np.array([flat[k::3].max() for k in range(3)], np.float64))   # (a loop per axis)
-    return c["bounds"]
+    """scene.bounds(): (min (3,), max (3,)) float64 of the triangles'
+    vertices. Scene.bounds is their one home (scene._vertex_bounds, kept
+    per triangle array there); this name stays for _shadow_offset alone."""
+    return scene.bounds()
 
 
 def _shadow_offset(scene) -> float:
@@ -1183,7 +1173,7 @@ def _resolve_params(params: dict) -> dict:
 def _grid_geometry(scene, p):
     """lo (3,), cell_size (3,), resolution (3,) int64 over the scene bounds,
     padded by 1e-4 of the diagonal so that surfaces on the bounds are inside."""
-    lo, hi = _scene_bounds(scene)
+    lo, hi = scene.bounds()
     pad = 1e-4 * max(float(np.linalg.norm(hi - lo)), 1e-3)
     lo, hi = lo - pad, hi + pad
     ext = hi - lo
