@@ -9,6 +9,9 @@ For every scene, one run per row, in this order, each on a fresh Renderer
 every row) and, for the grid, a fresh, empty cache folder:
 
 - ``plain``: the visibility grid off;
+- ``plain2`` (row ``plain again``): the same plain render again, after the
+  grid's rows (``--modes plain adaptive plain2``): its ratio to ``plain`` is
+  the noise floor of the run, the same work timed twice;
 - ``adaptive cold`` / ``adaptive warm``: the adaptive frame grid
   (``RenderSettings.visibility_grid_adaptive``, the default: visgrid_frame.py),
   first with an empty cache, then again with the cache the first left
@@ -127,6 +130,9 @@ def edited(scene):
 
 ROWS = {
     "plain": [("plain", dict(visibility_grid=False), False)],
+    # the plain render again, after the grid's rows of each repeat: the
+    # same work as "plain", its ratio the noise floor of this run
+    "plain2": [("plain again", dict(visibility_grid=False), False)],
     "adaptive": [("adaptive cold", dict(visibility_grid_adaptive=True), True),
                  ("adaptive warm", dict(visibility_grid_adaptive=True), False)],
     "cold": [("adaptive cold", dict(visibility_grid_adaptive=True), True)],    # (the cold row alone)
@@ -228,7 +234,7 @@ def _rows(name, scene, modes, threads, repeat, out, seed_kw):
                 if "adaptive warm" in med:
                     w = med["adaptive warm"]
                     ratio += f" | after/warm wall x{m['wall'] / w['wall']:.2f} cpu x{m['cpu'] / w['cpu']:.2f}"
-            elif not cold and mode != "plain":
+            elif not cold and mode not in ("plain", "plain2"):
                 c = med[ROWS[mode][0][0]]
                 ratio += f" | cold/warm wall x{c['wall'] / m['wall']:.2f} cpu x{c['cpu'] / m['cpu']:.2f}"
             pilot = frame.get("pilot") or {}
