@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import re
+import sys
 import threading
 import time
 import traceback
@@ -375,6 +376,23 @@ class LightcutsRenderEngine(bpy.types.RenderEngine):
             # write_check.py)
             from .write_check import STATE
             STATE.render_failed = message
+            self._blank_result()
+
+    def _blank_result(self):
+        """Begin and end a result over the frame, its pixels zero. Blender
+        5.0.1 segfaults writing an OpenEXR still of a render that began no
+        result (write_still, measured with a minimal RenderEngine whose
+        render() returns: exit 139; PNG: a transparent frame, no crash),
+        which it does when the engine's error report does not reach it
+        (after the pre-render bake: write_check.py). So a failed render
+        leaves a blank result; the frame is not kept (write_check.py removes
+        it, lightcuts-render reports the frame FAILED)."""
+        try:
+            render_result = self.begin_result(0, 0, int(self.resolution_x), int(self.resolution_y))
+            self.end_result(render_result)
+        except (RuntimeError, ReferenceError, AttributeError) as exc:   # (nothing to write into)
+            print(f"Lightcuts: no blank result for the failed render ({type(exc).__name__}: {exc})",
+                  file=sys.stderr)
 
     def _write(self, result, layer_name, pass_names, width, height, region):
         """Write ``pass_names`` of a core result: a region (x0, y0, x1, y1,

@@ -49,6 +49,9 @@ if {sky!r}:
     sky = nodes.new("ShaderNodeTexSky")
     sky.sky_type = "HOSEK_WILKIE"
     world.node_tree.links.new(sky.outputs[0], nodes["Background"].inputs[0])
+if {fmt!r} == "OPEN_EXR_MULTILAYER":
+    scene.render.image_settings.media_type = 'MULTI_LAYER_IMAGE'   # (Blender 5.0: before the format)
+scene.render.image_settings.file_format = {fmt!r}
 scene.frame_start, scene.frame_end = 1, 2
 scene.render.filepath = {path!r}
 if {save!r}:
@@ -72,9 +75,9 @@ CASES = [
 ]
 
 
-def _run(tmp_path, case, animation=False, save="", sky=False):
+def _run(tmp_path, case, animation=False, save="", sky=False, fmt="PNG"):
     script = SCRIPT.format(here=HERE, case=case, path=str(tmp_path / "frame_####"),
-                           animation=animation, save=save, sky=sky)
+                           animation=animation, save=save, sky=sky, fmt=fmt)
     env = dict(os.environ, LIGHTCUTS_CACHE_DIR=str(tmp_path / "cache"))
     return subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300,
                           env=env)
@@ -124,18 +127,38 @@ def test_lightcuts_render_of_a_scene_without_geometry_exits_1(tmp_path):
     assert not out_dir.exists() or os.listdir(out_dir) == []
 
 
-def test_a_failed_frame_after_the_pre_render_bake_leaves_no_image(tmp_path):
+@pytest.mark.parametrize("fmt", ["PNG", "OPEN_EXR_MULTILAYER"])
+def test_a_failed_frame_after_the_pre_render_bake_leaves_no_image(tmp_path, fmt):
     """After the pre-render bake (a Hosek / Wilkie world, baked in
     render_init) Blender's bake operator has emptied the render's report
     list (RE_SetReports(re, nullptr), object_bake_api.cc), so the engine's
     error no longer fails the operator and Blender writes a blank,
     transparent frame and says 'Saved' (measured before the fix: a 48x36
-    PNG of zeros, exit 0). The render_write handler removes that frame
-    and prints the error (blender -b then exits 1, write_check.py)."""
-    proc = _run(tmp_path, "no_geometry", sky=True)
+    PNG of zeros, exit 0). The engine leaves a blank result (Blender's
+    writer crashes on a multilayer EXR of a render that began none: see
+    the lightcuts-render test below); the render_write handler removes the
+    frame and prints the error (blender -b then exits 1, write_check.py)."""
+    proc = _run(tmp_path, "no_geometry", sky=True, fmt=fmt)
     out = proc.stdout + proc.stderr
     assert proc.returncode == 0, f"exit {proc.returncode}:\n{out[-3000:]}"
     assert "Nothing to render" in out, out[-3000:]
     assert "Error: Lightcuts: frame 1 was not rendered (Nothing to render" in proc.stderr, out[-3000:]
     assert "Traceback" not in out, out[-3000:]
     assert _frames(tmp_path) == []
+
+
+def test_lightcuts_render_after_the_pre_render_bake_fails_the_frame_without_a_crash(tmp_path):
+    """lightcuts-render of a scene without geometry under a baked sky
+    (before: Segmentation fault, exit 139/-11, in Blender's EXR writer):
+    'frame 1: FAILED: Nothing to render', exit 1, no file left."""
+    blend = tmp_path / "sky.blend"
+    saved = _run(tmp_path, "no_geometry", save=str(blend), sky=True)
+    assert saved.returncode == 0 and blend.exists(), saved.stderr[-3000:]
+    out_dir = tmp_path / "out"
+    proc = subprocess.run(cli_command() + [str(blend), "-o", str(out_dir)], capture_output=True, text=True,
+                          timeout=600, env=dict(os.environ, LIGHTCUTS_CACHE_DIR=str(tmp_path / "cache")))
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 1, f"exit {proc.returncode} (a negative code is a signal):\n{out[-3000:]}"
+    assert "frame 1: FAILED: Nothing to render" in out, out[-3000:]
+    assert "Traceback" not in out, out[-3000:]
+    assert not out_dir.exists() or os.listdir(out_dir) == []
