@@ -356,12 +356,13 @@ def _world_context(direction, textures, path):
                                 textures=textures, path=path)
 
 
-def _graph_program(output):
+def _graph_program(output, read_pixels=True):
     """(builder, TextureTable, node_programs.Program or None, reads Light Path)
-    of the world graph feeding ``output``'s Surface."""
+    of the world graph feeding ``output``'s Surface; read_pixels False: the
+    table's images are indices only (nodes.TextureTable)."""
     from lightcuts_core import node_programs
     from . import nodes
-    textures = nodes.TextureTable()
+    textures = nodes.TextureTable(read_pixels=read_pixels)
     # (the world as the builder's material: the nodes it does not evaluate
     # are collected in bake_sources; no surface bake is looked up for them)
     builder = _world_builder_class()(textures, output.id_data)
@@ -384,7 +385,9 @@ def graph_bake_sources(world) -> list:
     output = _active_output(tree) if tree is not None else None
     if output is None or _follow(output.inputs["Surface"])[0] is None:
         return []
-    builder, _, program, reads_path = _graph_program(output)
+    # (the walk needs the graph, not the images: reading them here read a
+    # world image again before every background render, bake.render_init)
+    builder, _, program, reads_path = _graph_program(output, read_pixels=False)
     return [] if program is None or reads_path or builder.unbakeable else builder.bake_sources
 
 

@@ -374,6 +374,38 @@ def test_twenty_image_textures_render_with_each_image_read_once(addon):
     assert reads == 21
 
 
+@pytest.mark.parametrize("through", ["direct", "graph"])
+def test_world_environment_image_read_once_in_a_render(addon, through):
+    """A world Environment Texture's image with two textured materials (3
+    images) through a whole render: 4 pixel reads, the world image's once
+    (before, world.graph_bake_sources read it again in bake.render_init).
+    direct: Environment Texture -> Background (the world's own map, world.
+    _environment); graph: through a Gamma node (the tabulated graph map,
+    world._graph_map), both seen as the world's environment image."""
+    import bpy
+    from tools.bench.export import build_textured, render_reads
+    scene = build_textured(2)
+    world = bpy.data.worlds.new("EnvWorld")
+    world.use_nodes = True
+    scene.world = world
+    nt = world.node_tree
+    env = nt.nodes.new('ShaderNodeTexEnvironment')
+    env.image = bpy.data.images.new("Sky", 64, 32)
+    # (not uniform: a uniform graph map is exported as a constant colour)
+    env.image.pixels.foreach_set(np.linspace(0.0, 1.0, 64 * 32 * 4, dtype=np.float32))
+    background = nt.nodes["Background"]
+    if through == "direct":
+        nt.links.new(env.outputs["Color"], background.inputs["Color"])
+    else:
+        gamma = nt.nodes.new('ShaderNodeGamma')
+        nt.links.new(env.outputs["Color"], gamma.inputs["Color"])
+        nt.links.new(gamma.outputs["Color"], background.inputs["Color"])
+    reads, _, record = render_reads(scene, 48, 36)
+    assert record.get("error") is None
+    assert getattr(record["scene"], "world_env_image", None) is not None
+    assert reads == 4
+
+
 def _group(name, inputs, outputs):
     """A shader node group with interface sockets inputs / outputs
     [(name, socket type)]: (tree, Group Input node, Group Output node)."""

@@ -151,14 +151,21 @@ def render_reads(scene, width=64, height=48):
     """(pixel reads, wall s, the engine's LAST_RENDER) of one render of
     ``scene`` through the engine (bpy.ops.render.render): every image's
     pixels read from Blender in it (TextureTable.reads over every table's
-    _add calls),
+    _add calls, and the world's own Environment Texture map, world.
+    _image_pixels calls that read one),
     export, preprocess and render together."""
     from lightcuts_addon import engine
-    from lightcuts_addon.export import nodes
+    from lightcuts_addon.export import nodes, world
     scene.render.engine = 'LIGHTCUTS'
     scene.render.resolution_x, scene.render.resolution_y = width, height
     scene.render.resolution_percentage = 100
     add, reads = nodes.TextureTable._add, [0]
+    image_pixels = world._image_pixels
+
+    def counted_world(image, *args, **kwargs):
+        px = image_pixels(image, *args, **kwargs)
+        reads[0] += px is not None     # (None: nothing read, w * h == 0 or unreadable)
+        return px
 
     def counted(self, *args, **kwargs):
         before = self.reads   # (TextureTable.reads: Image.pixels read into the table)
@@ -167,12 +174,14 @@ def render_reads(scene, width=64, height=48):
         finally:
             reads[0] += self.reads - before
     nodes.TextureTable._add = counted
+    world._image_pixels = counted_world
     try:
         t0 = time.perf_counter()
         bpy.ops.render.render()
         elapsed = time.perf_counter() - t0
     finally:
         nodes.TextureTable._add = add
+        world._image_pixels = image_pixels
     return reads[0], elapsed, engine.LAST_RENDER
 
 
