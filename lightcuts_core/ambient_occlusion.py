@@ -42,7 +42,8 @@ RAY_CHUNK = 1 << 20   # occlusion rays per Embree call (bounds the (R,3) tempora
 class Occluder:
     """tracer: has ``occluded(origin (R,3), direction (R,3), tfar (R,)) ->
     (R,) bool`` (and ``intersect(origin, direction) -> raytrace.Hits``
-    for the Bevel); offset: metres the rays start off the surface (along the
+    for the Bevel); offset: shadow.shadow_offset, the ray-length term of
+    where the rays start off the surface (shadow.point_offset, along the
     geometric normal, on the ray's side). tri_vertices (T,3,3), tri_normals
     (T,3,3), tri_object (T,) or None: the scene's, for the Bevel node's
     hits on the point's own object (lightcuts_core/bevel.py; None: no Bevel
@@ -127,7 +128,9 @@ def unoccluded_fraction(occluder: Occluder, position: np.ndarray, normal: np.nda
         d = stratified_directions(pos, np.asarray(normal[rows], np.float64), rays)          # (p,K,3)
         ng = np.asarray(geo_normal[rows], np.float32)
         side = np.where(np.einsum("pkj,pj->pk", d, ng) < 0, -1.0, 1.0).astype(np.float32)
-        origin = pos[:, None, :] + side[:, :, None] * (ng * np.float32(occluder.offset))[:, None, :]  # P + s Ng eps
+        from .shadow import point_offset
+        eps = point_offset(pos, occluder.offset)                                          # (p,) shadow.point_offset
+        origin = pos[:, None, :] + side[:, :, None] * (ng * eps[:, None])[:, None, :]   # P + s Ng eps
         tfar = np.repeat(np.asarray(distance, np.float32)[rows], k)
         blocked = occluder.tracer.occluded(origin.reshape(-1, 3), d.reshape(-1, 3), tfar)
         out[rows] = 1.0 - blocked.reshape(-1, k).mean(axis=1)                             # unoccluded / K

@@ -62,7 +62,7 @@ import numpy as np
 from .instant_radiosity import _cosine_directions
 from .lightsets import COMPENSATION_LEVELS, compensation_objects
 from .path_state import DIFFUSE, REFLECT, PathState
-from .shadow import TRANSPARENT_SHADOW_LAYERS
+from .shadow import TRANSPARENT_SHADOW_LAYERS, point_offset
 from .shading import ShadingPoints
 from .specular import CameraPaths, _concat_points, _mix, _uniform
 
@@ -102,7 +102,8 @@ def compensation_rays(points: ShadingPoints, point_ids: np.ndarray, n_rays: int,
     ng = points.geo_normal[parent].astype(np.float64)
     up = np.einsum("ij,ij->i", d, ng) > 0
     parent, d, ng = parent[up], d[up], ng[up]
-    origin = points.position[parent].astype(np.float64) + offset * ng
+    x = points.position[parent]
+    origin = x.astype(np.float64) + point_offset(x, offset)[:, None].astype(np.float64) * ng   # x + eps_x ng
     return parent, np.ascontiguousarray(origin, np.float32), np.ascontiguousarray(d, np.float32)
 
 
@@ -179,11 +180,12 @@ def _level(points, point_ids, k, scene, tracer, tri_normal_geo, surface_points, 
         return None, None, 0
     traced = int(parent.size)
     through = np.ones(parent.size)            # the rays' weight left by the surfaces passed
-    travelled = np.full(parent.size, float(offset))   # |origin - x| along the ray (it starts offset off x)
+    lead = point_offset(points.position[parent], offset).astype(np.float64)   # the last start's offset (eps_x)
+    travelled = lead.copy()   # |origin - x| along the ray (it starts eps_x off x)
     found, weights, sources = [], [], []
     for layer in range(TRANSPARENT_SHADOW_LAYERS + 1):
         hits = tracer.intersect(origin, direction)
-        near = (hits.tri >= 0) & np.isfinite(hits.t) & (travelled - offset + hits.t < d_min)
+        near = (hits.tri >= 0) & np.isfinite(hits.t) & (travelled - lead + hits.t < d_min)
         hits.tri[~near] = -1
         # (a cosine bounce's pdf cos / pi < 8: Cycles' Bevel is sd->N there, min_ray_pdf)
         # y is reached by a diffuse-scattered ray, ``level`` diffuse bounces from the
@@ -213,10 +215,11 @@ def _level(points, point_ids, k, scene, tracer, tri_normal_geo, surface_points, 
             break
         # (1 - alpha) of the weight straight on, from just past y
         rows = hit[on]
-        origin = np.ascontiguousarray(y.position[on].astype(np.float64) + offset * direction[rows], np.float32)
+        lead = point_offset(y.position[on], offset).astype(np.float64)                  # eps_y
+        origin = np.ascontiguousarray(y.position[on].astype(np.float64) + lead[:, None] * direction[rows], np.float32)
         direction = np.ascontiguousarray(direction[rows])
         parent, through = parent[rows], through[rows] * (1.0 - alpha[on])
-        travelled = d[on] + offset
+        travelled = d[on] + lead
         traced += int(rows.size)
     if not found:
         return None, None, traced

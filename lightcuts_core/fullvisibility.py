@@ -41,10 +41,13 @@ class FullVisibility:
     (lowerbounds.lower_bound_mg) and its error at most (upper - lower) bound;
     its descendants are then visible too and need no shadow ray.
 
-    Shafts start where shadow rays start (x + geo_normal * offset). A shadow
-    ray leaves that apex along the direction from x to the light and stops
-    2 offsets short, so it ends within one offset of the segment from the
-    apex to the light: the node boxes are widened by 1.5 offsets, and an
+    Shafts start where shadow rays start (shadow._ray_origins: the same
+    floats, x_i + geo_normal_i * eps_i, eps_i = shadow.point_offset). A
+    shadow ray leaves that apex along w = (y - x_i) / |y - x_i| and stops
+    eps_i + eps_y short of the light y (shadow.shadowed_mg): it ends at
+    y + n eps_i - w (eps_i + eps_y), within 2 eps_i + eps_y <= 3 E of y
+    (E = shadow.offset_bound, the largest eps in the scene's box). The node
+    boxes are widened by 3 E, and an
     empty shaft then contains every shadow ray to the node's lights. Directional nodes are never proven (their
     shaft is unbounded).
 
@@ -71,7 +74,9 @@ class FullVisibility:
         from .lowerbounds import node_spot_free
         from .shaft import TriangleBVH
         self.bvh = bvh if bvh is not None else TriangleBVH(scene.tri_vertices)
-        self.offset = np.float32(offset_scale)
+        from .shadow import offset_bound
+        self.offset = np.float32(offset_scale)     # shadow.shadow_offset: every eps_i >= it
+        self.pad = np.float32(3 * offset_bound(scene, offset_scale))   # 3 E >= 2 eps_i + eps_y
         spot_free = np.zeros(forest.rep.shape[0], bool)
         if forest.omni_tree is not None:
             k = forest.omni_tree.node_rep.shape[0]
@@ -130,7 +135,8 @@ class FullVisibility:
     def shaft_groups(self, points) -> "ShaftGroups":
         """The groups of a batch of points (ShaftGroups), with no proof yet;
         the refinement of the batch keeps it (each thread its own)."""
-        apex = points.geo_normal * self.offset + points.position
+        from .shadow import _ray_origins
+        apex = np.ascontiguousarray(_ray_origins(points, self.offset)[:, :3])   # x_i + n_i eps_i: the rays' starts
         n = apex.shape[0]
         if self.cells is not None:
             return ShaftGroups(apex=apex, group=np.zeros(0, np.int64), lo=apex[:0], hi=apex[:0],
@@ -159,7 +165,7 @@ class FullVisibility:
 
     def _shafts(self, forest, apex_lo, apex_hi, nodes):
         from .shaft import shafts_empty
-        pad = np.float32(1.5) * self.offset
+        pad = self.pad
         empty = shafts_empty(self.bvh, apex_lo, np.take(forest.bbox_min, nodes, axis=0) - pad,
                              np.take(forest.bbox_max, nodes, axis=0) + pad, apex_max=apex_hi)
         self.shafts_tested += int(nodes.size)

@@ -76,7 +76,7 @@ The VPLs represent the indirect light of up to ``bounces`` diffuse
 reflections; the direct light stays with the original lights.
 
 Rays: hit points are rebuilt from the barycentrics (float64), the next ray
-starts ``shadow.shadow_offset(scene)`` off the surface along the flipped
+starts ``shadow.point_offset`` (eps_p, its float precision) off the surface along the flipped
 geometric normal; particles leaving an omni or oriented light start that
 same distance along their direction (a light lying on a surface does not
 hit that surface at t = 0; the renderer's shadow rays also stop that short
@@ -101,7 +101,7 @@ from .cancel import check as check_cancel
 from .conversions import concentric_disk
 from .scene import LIGHT_KINDS, face_normals
 from .shading import LUMINANCE, orthonormal_basis
-from .shadow import TRANSPARENT_SHADOW_LAYERS, shadow_offset
+from .shadow import OFFSET_ULPS, TRANSPARENT_SHADOW_LAYERS, ULP, point_offset, shadow_offset
 from .path_state import PathState
 from .surface import SurfaceHit, evaluate_surface
 
@@ -385,7 +385,7 @@ def _emit_rows(scene, light, k, xi_u1, shift, counts, start, phi, p, group, n, o
             d[sp] = (r * np.cos(a))[:, None] * t + (r * np.sin(a))[:, None] * b + cz[:, None] * axis
         d /= np.linalg.norm(d, axis=1, keepdims=True)
         direction[sel] = d
-        origin[sel] = pos + offset * d
+        origin[sel] = pos + point_offset(pos, offset)[:, None] * d                 # y + eps_y d
         ies_lights = getattr(scene, "ies_omni", None)
         if ies_lights is not None:
             # an IES light's intensity is its profile's bound: each particle
@@ -402,7 +402,8 @@ def _emit_rows(scene, light, k, xi_u1, shift, counts, start, phi, p, group, n, o
         nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
         d = _cosine_directions(nrm, u1[sel], u2[sel])                 # pdf cos / pi
         direction[sel] = d
-        origin[sel] = scene.oriented_position[li].astype(np.float64) + offset * d
+        pos = scene.oriented_position[li].astype(np.float64)
+        origin[sel] = pos + point_offset(pos, offset)[:, None] * d                 # y + eps_y d
         from .sphere_lights import light_factors
         f = light_factors(scene, li, d)     # a spot sphere's cone along d (sphere_lights.py)
         if f is not None:
@@ -527,7 +528,7 @@ def _surface_hits_of(scene, tracer, origin, direction, power, source, offset, ge
         if on.size == 0:
             break
         # (1 - alpha) Phi straight on, from just past the surface
-        origin = p[on] - offset * ng[on]
+        origin = p[on] - point_offset(p[on], offset)[:, None] * ng[on]         # p - eps_p n
         direction = wi[on]
         power = arriving[on] * (1.0 - alpha[on])[:, None]
         source = source[hit][on]
@@ -583,7 +584,7 @@ def _trace(scene, tracer, n, bounces, rng, russian_roulette, offset, geo_normals
             source = source[live]
         xi = rng.random((2, p.shape[0]))
         direction = _cosine_directions(ng, xi[0], xi[1])
-        origin = p + offset * ng
+        origin = p + point_offset(p, offset)[:, None] * ng                     # p + eps_p n
         power = reflected
     cat = (lambda parts, shape: np.concatenate(parts) if parts else np.zeros(shape))
     return (cat(out_pos, (0, 3)), cat(out_nrm, (0, 3)), cat(out_int, (0, 3)),
@@ -743,9 +744,9 @@ def clamped_energy_sums(points_position, points_normal, points_diffuse, vpls: VP
     VPL, s = 1). One shadow ray per traced pair with C > 0, vectorised in
     blocks of about ``block_pairs`` pairs. points_position (P,3),
     points_normal (P,3) unit (facing the viewer; also the shadow-ray offset
-    direction), points_diffuse (P,3) rho_d. offset: shadow rays start that
-    far along the normal and stop that short of the VPL (default 1e-4 of the
-    diagonal of the points' and VPLs' bounds, like shadow.shadow_offset).
+    direction), points_diffuse (P,3) rho_d. offset: shadow.shadow_offset's
+    ray-length term (default: over the points' and VPLs' box); the rays
+    start and stop shadow.point_offset off both ends.
     """
     x = np.asarray(points_position, np.float32).reshape(-1, 3)
     nx = np.asarray(points_normal, np.float32).reshape(-1, 3)
@@ -753,10 +754,11 @@ def clamped_energy_sums(points_position, points_normal, points_diffuse, vpls: VP
     n_p, n_v = x.shape[0], len(vpls)
     if n_p == 0 or n_v == 0:
         return 0.0, 0.0
-    if offset is None:
+    if offset is None:   # (shadow.shadow_offset's k T 2^-23 over the points' and VPLs' box: T = 2 D)
         both = np.concatenate([x, vpls.position]).astype(np.float64)
-        offset = 1e-4 * max(float(np.linalg.norm(both.max(0) - both.min(0))), 1e-3)
-    offset = np.float32(offset)
+        offset = OFFSET_ULPS * ULP * 2 * max(float(np.linalg.norm(both.max(0) - both.min(0))), 1e-3)
+    eps_x = point_offset(x, offset)                                    # (P,) shadow.point_offset
+    eps_v = point_offset(vpls.position, offset)                        # (N,)
     d_min2 = float(d_min) ** 2
     far_vpls = FAR_VPLS if far_vpls is None else int(far_vpls)
     stride = max(1, -(-n_v // far_vpls)) if far_vpls > 0 else 1     # s = ceil(N / far_vpls)
@@ -778,8 +780,9 @@ def clamped_energy_sums(points_position, points_normal, points_diffuse, vpls: VP
         live = np.flatnonzero((cc > 0) & (d > 0))
         if live.size == 0:
             continue
-        origin = x[pt[live]] + offset * nx[pt[live]]
-        tfar = np.maximum(d[live] - 2 * offset, 0).astype(np.float32)
+        e_x = eps_x[pt[live]]
+        origin = x[pt[live]] + e_x[:, None] * nx[pt[live]]                 # x + eps_x n
+        tfar = np.maximum(d[live] - e_x - eps_v[vl[live]], 0).astype(np.float32)   # d - eps_x - eps_v
         blocked = tracer.occluded(origin, w[live].astype(np.float32), tfar)
         vis = live[~blocked]
         cc_v, d2_v = cc[vis], d2[vis]

@@ -22,7 +22,7 @@ from .scene import Scene, face_normals, with_camera
 from .settings import RenderSettings
 from .shading import ShadingPoints, luminance
 from .lightsets import grid_limit
-from .shadow import shadow_offset
+from .shadow import proof_offset, shadow_offset
 from .specular import trace_camera_paths
 from .clamp_compensation import compensate
 from . import path_state
@@ -638,7 +638,8 @@ class Renderer:
             forest = forest if forest is not None else LightForest.build(scene, seed=seed)
             self.scene, self.forest = self._blocks.hold_content(scene, forest)
         del scene, forest
-        self.offset_scale = shadow_offset(self.scene)
+        self.offset_scale = shadow_offset(self.scene)       # (the rays' offsets: shadow.point_offset)
+        self.proof_offset_scale = proof_offset(self.scene)  # (with lower bounds: shadow.proof_offset)
         self.seed = seed
         self._setups = {None: LightSetup(self.scene, self.forest)}
         # CPU seconds of worker processes spent on this renderer's tiles
@@ -687,7 +688,7 @@ class Renderer:
             timer = PhaseTimer(self.times)
             bvh = next((s.full_visibility.bvh for s in self._setups.values() if s.full_visibility), None)
             with timer("preprocess"):
-                setup.full_visibility = FullVisibility(setup.scene, setup.forest, self.offset_scale, bvh=bvh)
+                setup.full_visibility = FullVisibility(setup.scene, setup.forest, self.proof_offset_scale, bvh=bvh)
         return setup.full_visibility
 
     def visibility_grid(self, cache_dir: str | None = None, setup: LightSetup | None = None, cancel=None):
@@ -1096,7 +1097,10 @@ class Renderer:
 
         # What every tile is refined with, the strategy chosen once here
         # (refiners.py): the same set-up in threads and in worker processes.
-        tile_setup = _workers.WorkerSetup(scene, forest, visibility, full_visibility, self.offset_scale,
+        # (with lower bounds the rays start where the shafts' proofs need,
+        # shadow.proof_offset; so does the exact reference asked for with them)
+        offset_scale = self.proof_offset_scale if settings.lower_bounds else self.offset_scale
+        tile_setup = _workers.WorkerSetup(scene, forest, visibility, full_visibility, float(offset_scale),
                                           create_refiner(refiner_name(settings), settings),
                                           tri_corners=self.tri_corners)
 

@@ -19,11 +19,103 @@ import numpy as np
 from . import shading
 
 
+# Shadow rays' start offset, scaled to each point's float precision
+# (docs/ACCURACY.md, "the shadow rays' offset, scaled to each point's float
+# precision"): the rounding error of a hit P = o + t d in float32 (and of
+# Embree's t) is a few units of 2^-23 (max_c |P_c| + t), so a ray started
+#     eps = k (max_c |P_c| + t) 2^-23                 (k = OFFSET_ULPS)
+# off the surface along the geometric normal never meets the surface it
+# leaves (0 self-hits in 3.5M rays for k >= 1.5 on 6 scenes,
+# tools/bench/shadow_acne.py); Cycles skips the primitive instead
+# (kernel/bvh/util.h, intersection_skip_self_shadow), which embreex cannot.
+OFFSET_ULPS = 2.0
+ULP = 2.0 ** -23
+
+
 def shadow_offset(scene) -> float:
-    """Distance shadow rays start off the surface (and stop short of the
-    light): 1e-4 of the scene's diagonal."""
+    """The offset's ray-length term, k T 2^-23 (metres), for every point of
+    the scene: T = 2 D bounds the length t of every ray that finds a
+    shading point or a VPL, D the diagonal of the box holding the triangles,
+    the camera and the positional lights (camera, specular, bounce and
+    light particle rays start and end in the box; the sun's particles start
+    within 1.42 R of the bounding sphere's centre, R = D / 2 at most, and
+    end within R of it: t <= 2.42 R <= 2 D). A conservative substitute for
+    each point's own t: per point, add point_offset's magnitude term."""
+    lo, hi = scene.bounds()
+    extra = [np.asarray(scene.camera_to_world, np.float64)[:3, 3][None]]
+    for name in ("omni_position", "oriented_position"):
+        pos = getattr(scene, name, None)
+        if pos is not None and len(pos):
+            extra.append(np.asarray(pos, np.float64).reshape(-1, 3))
+    pts = np.concatenate(extra)
+    lo, hi = np.minimum(lo, pts.min(0)), np.maximum(hi, pts.max(0))
+    t_bound = 2.0 * max(float(np.linalg.norm(hi - lo)), 1e-3)            # T = 2 D
+    return OFFSET_ULPS * ULP * t_bound                                   # k T 2^-23
+
+
+def proof_offset(scene) -> float:
+    """The offset's ray-length term when lower bounds are on (shaft proofs,
+    fullvisibility.py): 1e-4 of the scene's diagonal, the offset every ray
+    had before point_offset. The shaft test counts geometry within its
+    tolerance tol = 1e-6 D + 4e-6 M (shaft.py: eps + TOL_REL M, M the
+    largest coordinate) as blocking, and point_offset's eps (~2.4e-7 (D +
+    M)) is below it: a shaft from an apex that close to its own surface is
+    never empty (measured: 0 shafts tested or proven on point_room_1000,
+    tests/core/test_lightcuts.py::test_lower_bounds_keep_the_targets). With
+    lower bounds a render's rays start 1e-4 D off, as the proofs need
+    (render.Renderer passes it as the offset_scale); contacts then leak as
+    before (docs/ACCURACY.md). The exact reference, which has no lower
+    bounds, starts at point_offset."""
     return 1e-4 * max(scene.diagonal(), 1e-3)
 
+
+def point_offset(position, offset_scale) -> np.ndarray:
+    """(P,) float32 eps_i = k (max_c |P_i,c| + T) 2^-23 of points position
+    (P,3), offset_scale = k T 2^-23 (shadow_offset): where a ray leaving P_i
+    (along its geometric normal) starts, and how far short of P_i a ray
+    ending there stops. The one home of every shadow, bounce and continued
+    ray's offset."""
+    mag = np.abs(np.asarray(position, np.float32)).max(axis=1)           # max_c |P_c|
+    return (mag * np.float32(OFFSET_ULPS * ULP) + np.float32(offset_scale)).astype(np.float32, copy=False)
+
+
+def offset_bound(scene, offset_scale) -> float:
+    """An upper bound of point_offset over the scene's box (triangles,
+    camera, positional lights): the widening of shafts and grid cells that
+    must hold every ray's start and end (float)."""
+    lo, hi = scene.bounds()
+    pts = [lo, hi, np.asarray(scene.camera_to_world, np.float64)[:3, 3]]
+    for name in ("omni_position", "oriented_position"):
+        pos = getattr(scene, name, None)
+        if pos is not None and len(pos):
+            pts.append(np.abs(np.asarray(pos, np.float64)).max(0))
+    mag = max(float(np.abs(np.asarray(q, np.float64)).max()) for q in pts)
+    # (rounded up by a few float32 units: point_offset computes in float32)
+    return (mag * OFFSET_ULPS * ULP + float(offset_scale)) * (1 + 1e-5)
+
+
+def light_end_offset(scene, kind: str, offset_scale) -> float:
+    """How far short of a light of ``kind`` its shadow rays stop, beyond
+    the start's offset: point_offset at the largest |y_c| of the kind's
+    positions (a bound for each of them; a float). 0 for directional
+    lights (unbounded rays)."""
+    if kind == "directional":
+        return 0.0
+    pos = getattr(scene, f"{kind}_position", None)
+    cache = scene.__dict__.setdefault("_light_end_offsets", {})        # (kept on the Scene, per kind)
+    key = (id(pos), float(offset_scale))
+    hit = cache.get(kind)
+    if hit is not None and hit[0] == key:
+        return hit[1]
+    mag = float(np.abs(np.asarray(pos, np.float32)).max()) if pos is not None and len(pos) else 0.0
+    value = mag * OFFSET_ULPS * ULP + float(offset_scale)                # k (max|y_c| + T) 2^-23
+    cache[kind] = (key, value)
+    return value
+
+
+# transmittance's step past a see-through blocker: eps / |cos| along the
+# ray, |cos| clamped here (at most 20 eps along it; as specular.py's rays)
+MIN_STEP_COS = 0.05
 
 # Partly covering surfaces a shadow ray may cross (Cycles' default
 # max_transparent_bounces).
@@ -85,7 +177,8 @@ def see_through_tracer(scene, tracer):
 def transmittance(scene, tracer, origin, direction, tfar, offset_scale,
                   layers: int = TRANSPARENT_SHADOW_LAYERS, bounce_ray=None) -> np.ndarray:
     """(R,) float32 visibility of R shadow rays origin (R,3), unit direction
-    (R,3), length tfar (R,) through partly covering surfaces: the product of
+    (R,3), length tfar (R,) through partly covering surfaces (offset_scale:
+shadow_offset; each segment starts point_offset past its blocker's plane): the product of
     (1 - alpha) of the surfaces crossed, 0 when an opaque surface (or more
     than `layers` surfaces) lies in the way. Materials are evaluated at the
     hits (surface.evaluate_surface) under the path state Cycles has there
@@ -104,7 +197,6 @@ def transmittance(scene, tracer, origin, direction, tfar, offset_scale,
     o = np.ascontiguousarray(origin, np.float32).copy()
     d = np.ascontiguousarray(direction, np.float32)
     left = np.asarray(tfar, np.float32).copy()
-    step = np.float32(offset_scale)
     travelled = np.zeros(n, np.float32)      # from the origin to the segment's start
     for layer in range(layers + 1):
         if live.size == 0:
@@ -144,8 +236,12 @@ def transmittance(scene, tracer, origin, direction, tfar, offset_scale,
         vis[live] *= factor
         opaque = factor <= 0
         go = ~opaque & (vis[live] > 0)
-        live, hits_t, x = live[go], hits_t[go], x[go]
-        o[live] = x + d[live] * step
+        live, hits_t, x, tri = live[go], hits_t[go], x[go], tri[go]
+        # on along the ray, eps off the blocker's plane (point_offset at the
+        # hit): step = eps / max(|cos|, MIN_STEP_COS) along d
+        cos = np.abs(np.einsum("ij,ij->i", face_normals(scene.tri_vertices[tri]), d[live]))
+        step = point_offset(x, offset_scale) / np.maximum(cos, np.float32(MIN_STEP_COS))
+        o[live] = x + d[live] * step[:, None]
         left[live] -= hits_t + step
         travelled[live] += hits_t + step
     else:
@@ -154,15 +250,17 @@ def transmittance(scene, tracer, origin, direction, tfar, offset_scale,
 
 
 def _ray_origins(points, offset_scale):
-    """(P,4) float32 shadow-ray origins x + geo_normal * offset in columns
-    0-2 (16-byte rows: np.take moves them with one fixed-size copy, ~2x
-    faster than 12-byte rows), computed once per batch of shading points and
-    kept on it."""
+    """(P,4) float32 shadow-ray origins x + geo_normal * eps in columns
+    0-2, eps (P,) = point_offset(x, offset_scale) in column 3 (16-byte
+    rows: np.take moves them with one fixed-size copy, ~2x faster than
+    12-byte rows), computed once per batch of shading points and kept on
+    it. The shafts (fullvisibility.py) start at the same floats."""
     cached = getattr(points, "_shadow_origins", None)
     if cached is None or cached[0] != float(offset_scale):
         origin = np.zeros((points.position.shape[0], 4), np.float32)
-        np.multiply(points.geo_normal, np.float32(offset_scale), out=origin[:, :3])
-        origin[:, :3] += points.position
+        origin[:, 3] = point_offset(points.position, offset_scale)                  # eps_i
+        np.multiply(points.geo_normal, origin[:, 3:4], out=origin[:, :3])
+        origin[:, :3] += points.position                                            # x + n eps_i
         cached = (float(offset_scale), origin)
         points._shadow_origins = cached
     return cached[1]
@@ -183,13 +281,15 @@ def shadowed_mg(kind, points, pt, light, scene, tracer, offset_scale, timer, kno
     rules = LightSets.of(scene)
     ray_class = None
     with timer("shading"):
-        # Rays stop 2 offsets short of the light: tfar = d - 2 offset.
+        # Rays stop short of the light by both ends' offsets:
+        # tfar = d - eps_i - eps_y (point_offset; eps_y: light_end_offset)
+        eps_y = np.float32(light_end_offset(scene, kind, offset_scale))
         if rules is not None and rules.lobes is not None:
-            mg, wi, tfar, lit = _eval_lobes(kind, points, pt, light, scene, rules, np.float32(2 * offset_scale),
-                                            tracer)
+            mg, wi, tfar, lit = _eval_lobes(kind, points, pt, light, scene, rules, eps_y, tracer)
         else:
-            mg, wi, tfar, lit = shading.eval_mg_rays(kind, points, pt, scene, light,
-                                                     np.float32(2 * offset_scale), tracer)
+            mg, wi, tfar, lit = shading.eval_mg_rays(kind, points, pt, scene, light, eps_y, tracer)
+        if kind != "directional":
+            tfar -= np.take(_ray_origins(points, offset_scale)[:, 3], pt)             # - eps_i
         if known_visible is not None:
             lit &= ~known_visible
         if rules is not None:

@@ -128,6 +128,7 @@ from .microfacet import concat_lobes
 from .light_shapes import sphere_radiance, sun_radiance
 from .scene import AREA_CAMERA, AREA_GLOSSY, AREA_TRANSMISSION
 from .shading import ShadingPoints, luminance
+from .shadow import point_offset
 from .surface import SurfaceSample
 
 # Cycles' path flags of a delta (mirror, smooth glass) bounce: path_state_next
@@ -383,8 +384,8 @@ def trace_camera_paths(scene, tracer, tri_normal_geo, origin, direction, surface
     """Trace S camera rays (origin, direction (S,3) float32, one per sample)
     and their specular continuations as a wavefront (module docstring).
     surface_points: render.surface_points (hits -> ShadingPoints and the
-    SurfaceSample). offset: distance continued rays start off the surface
-    (shadow.shadow_offset). valid (S,) bool: the samples that have a ray
+    SurfaceSample). offset: shadow.shadow_offset, the ray-length term of
+    the distance continued rays start off the surface (shadow.point_offset). valid (S,) bool: the samples that have a ray
     (None: all); the others are not traced (no light, no background: black
     and, as Cycles 5.0.1 leaves them, measured, alpha 1 with the film
     transparent or not: a panoramic camera's pixels outside its image circle).
@@ -679,13 +680,13 @@ def _continue(hit, entering, points: ShadingPoints, surf: SurfaceSample, coverag
 
     def add(rows, w, dd, counters, within, is_straight, ray_kind, tag, ray_sees=True, ray_split=None,
             ray_pdf=None, flag=0):
-        # The ray starts on its own line, just off the surface: at offset /
-        # |cos| along its direction (at least offset off the plane up to
+        # The ray starts on its own line, just off the surface: at eps_x /
+        # |cos| along its direction (eps_x = shadow.point_offset; at least eps_x off the plane up to
         # ~87 degrees from the normal), so its hits are those of the exact
         # ray (an origin pushed along the normal would move them).
         if rows.size:
             cos = np.abs((dd * ng[rows]).sum(1))
-            o = x[rows] + dd * (offset / np.maximum(cos, 0.05))[:, None]
+            o = x[rows] + dd * (point_offset(x[rows], offset) / np.maximum(cos, 0.05))[:, None]   # eps_x / |cos|
             child = _mix(path[rows], tag)
             out.append((rows, w, o, dd, counters, within, is_straight, ray_kind,
                         np.broadcast_to(ray_sees, rows.shape), split[rows] if ray_split is None else ray_split,

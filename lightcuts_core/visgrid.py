@@ -33,9 +33,10 @@ random lights, one per stratum of the node's lights in depth-first order
 (spatially coherent), drawn afresh per ray. Directional nodes get no
 extremes, only random lights (a window shows an interior patch of the sky).
 
-Each ray starts at x_i + s * n_i * eps, n_i the triangle's geometric normal,
+Each ray starts at x_i + s * n_i * eps_i, n_i the triangle's geometric normal,
 s = sign(dot(n_i, y_j - x_i)) (for a directional light: dot(n_i, d_j)) and
-eps = ``shadow.shadow_offset(scene)``, and stops eps short of the light. A
+eps_i = ``shadow.point_offset(x_i)`` (the render's), and stops
+point_offset(y_j) short of the light. A
 shading point lies on a surface and is offset along its viewer-side normal;
 either side of a surface may face the camera, but only the side facing the
 light can receive it (M = f * max(0, dot(n, wi)) is 0 on the other side), so
@@ -115,10 +116,10 @@ import numpy as np
 
 from . import cache as _cache
 from .cancel import check as check_cancel
-from .shadow import shadow_offset
+from .shadow import point_offset, shadow_offset
 from .sphere_lights import grid_ray_ends, ray_end_radius
 
-FORMAT_VERSION = 4          # 4: opaque occluders only; bump when the build changes its result (or the entry's layout)
+FORMAT_VERSION = 5          # 5: per-point ray offsets (shadow.point_offset); 4: opaque occluders only; bump when the build changes its result (or the entry's layout)
 CACHE_TAG = f"lightcuts-visgrid-v{FORMAT_VERSION}"
 CACHE_PREFIX = "visgrid-"   # entry file names: visgrid-<key[:40]>.npz
 
@@ -495,37 +496,41 @@ class RayEnds:
 
 def _clear_rays(tracer, x, n, target, is_dir, eps, chunk_rays, ends=None, lpos=None):
     """(R,) bool: True where the ray from surface point x (R,3) towards the
-    light target (R,3) is clear. The origin is offset by eps along the
-    geometric normal n (R,3) on the light's side,
-    o = x + sign(dot(n, y - x)) * eps * n; the ray stops eps short of a
-    positional light (tfar = |y - o| - eps); directional rays (is_dir, y the
-    unit direction towards the light) are unbounded. ends (RayEnds or None)
-    with lpos (R,) the lights' depth-first positions: the rays to Soft
-    Falloff spheres' lights end where the render's do (on Cycles' disk,
-    sphere_lights.grid_ray_ends). float32 throughout."""
+    light target (R,3) is clear. eps: shadow.shadow_offset(scene), the
+    offsets' ray-length term; each ray's own are the render's
+    (shadow.point_offset): the origin is offset by e_x = point_offset(x)
+    along the geometric normal n (R,3) on the light's side,
+    o = x + sign(dot(n, y - x)) * e_x * n; the ray stops e_y =
+    point_offset(y) short of a positional light (tfar = |y - o| - e_y);
+    directional rays (is_dir, y the unit direction towards the light) are
+    unbounded. ends (RayEnds or None) with lpos (R,) the lights' depth-first
+    positions: the rays to Soft Falloff spheres' lights end where the
+    render's do (on Cycles' disk, sphere_lights.grid_ray_ends). float32
+    throughout."""
     out = np.empty(x.shape[0], bool)
-    eps32 = np.float32(eps)
     for a in range(0, x.shape[0], chunk_rays):
         b = min(a + chunk_rays, x.shape[0])
         xa, na, ya, da = x[a:b], n[a:b], target[a:b], is_dir[a:b]
         any_dir = bool(da.any())
+        e_x = point_offset(xa, eps)                                     # (r,) eps at the start
         w = np.where(da[:, None], ya, ya - xa) if any_dir else ya - xa
-        side = np.where(np.einsum("ij,ij->i", na, w) >= 0, eps32, -eps32)
-        origin = xa + side[:, None] * na
+        side = np.where(np.einsum("ij,ij->i", na, w) >= 0, np.float32(1), np.float32(-1))
+        origin = xa + (side * e_x)[:, None] * na
         if any_dir:
             w = np.where(da[:, None], ya, ya - origin)
         else:
             w = ya - origin
         dist = np.sqrt(np.einsum("ij,ij->i", w, w))
         direction = w / np.maximum(dist, np.float32(1e-30))[:, None]
-        tfar = dist - eps32
+        tfar = dist
+        if ends is not None:
+            ends.apply(origin, side[:, None] * na, lpos[a:b], direction, tfar, np.float32(0))
+        tfar = tfar - point_offset(ya, eps)                             # - e_y
         if any_dir:
             tfar = np.where(da, np.float32(1e30), tfar)
-        if ends is not None:
-            ends.apply(origin, (side / eps32)[:, None] * na, lpos[a:b], direction, tfar, eps32)
         blocked = tracer.occluded(origin, direction, tfar)
         # a light (almost) on the surface point counts as seen
-        out[a:b] = ~blocked | (tfar <= eps32)
+        out[a:b] = ~blocked | (tfar <= e_x)
     return out
 
 
@@ -701,7 +706,7 @@ class VisibilityGrid:
         rng = np.random.default_rng(p["seed"])
         layout, target, is_dir = _forest_lights(scene, forest)
         ends = RayEnds.of(scene, forest, layout, scene_tracer)   # (Soft Falloff: the render's ray ends)
-        eps = _shadow_offset(scene)
+        eps = shadow_offset(scene)
         lo, cell_size, res = _grid_geometry(scene, p)
         # Surface samples: density so that a cell-sized planar patch
         # (area ~ h^2, h the middle cell extent) gets ~ oversample * S points.
@@ -1068,13 +1073,6 @@ def _scene_bounds(scene):
     vertices. Scene.bounds is their one home (scene._vertex_bounds, kept
     per triangle array there); this name stays for _shadow_offset alone."""
     return scene.bounds()
-
-
-def _shadow_offset(scene) -> float:
-    """shadow.shadow_offset(scene), 1e-4 of the scene's diagonal, from the
-    bounds kept per triangle array (Scene.diagonal scans the triangles)."""
-    lo, hi = _scene_bounds(scene)
-    return 1e-4 * max(float(np.linalg.norm(hi - lo)), 1e-3)             # shadow.shadow_offset(scene)
 
 
 # Triangles per run of _tri_cell_ranges' float64 bounds (its temporaries:

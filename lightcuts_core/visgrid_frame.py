@@ -941,7 +941,8 @@ def _probe(scene, forest, tracer, points, index, rng, geometry=None) -> tuple[fl
     of the lights in markable nodes (PROBE_TOP_DEPTH, PROBE_MIN_NODE_RAYS:
     a node of depth <= 3 with >= 2 facing rays from the cell's points,
     none clear)."""
-    from .visgrid import RayEnds, _clear_rays, _forest_lights, _shadow_offset, occluder_tracer
+    from .shadow import shadow_offset
+    from .visgrid import RayEnds, _clear_rays, _forest_lights, occluder_tracer
     layout, target, is_dir = _forest_lights(scene, forest)
     if index.size == 0 or target.shape[0] == 0:
         return 0.0, 0.0
@@ -958,7 +959,7 @@ def _probe(scene, forest, tracer, points, index, rng, geometry=None) -> tuple[fl
     # grid's do, on Cycles' disk: RayEnds, sphere_lights.grid_ray_ends)
     ends = RayEnds.of(scene, forest, layout, tracer)
     clear = _clear_rays(occluder_tracer(scene, tracer), x[front], n[front], y[front], d[front],
-                        _shadow_offset(scene), 1 << 20, ends=ends,
+                        shadow_offset(scene), 1 << 20, ends=ends,
                         lpos=None if ends is None else light[front])       # (F,)
     blocked = float(1.0 - clear.mean())
     if geometry is None:

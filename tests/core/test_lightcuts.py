@@ -340,8 +340,11 @@ def test_lower_bounds_keep_the_targets(scene_and_reference, mode, grid_cache):
     """Lower bounds make each node's bound (upper - lower) tight, so the
     real error comes closer to the bound: at the same setting the error is
     higher than without them (README, "Accuracy"); the targets hold at 0.0025."""
-    name, renderer, reference, max_cut = scene_and_reference
+    name, renderer, _, max_cut = scene_and_reference
     settings = dict(LOWER_MODES[mode], visibility_cache_dir=grid_cache)
+    # (with lower bounds the rays start shadow.proof_offset off, as the
+    # shafts' proofs need: the exact reference of those rays)
+    reference = renderer.render(RenderSettings(reference=True, lower_bounds=True))
     strict = renderer.render(RenderSettings(error=0.0025, max_cut=max_cut, **settings))
     rel, _ = _relative_errors(strict, reference)
     assert np.percentile(rel, 99) <= 0.02, f"{name}/{mode}: p99 {np.percentile(rel, 99):.4f}"

@@ -159,9 +159,17 @@ def shadowed_mg_reference(kind, points, pt, light, scene, tracer, offset_scale, 
     lit = np.flatnonzero(lit)
     if lit.size == 0:
         return np.zeros_like(mg), pt[:0]
-    origin = points.geo_normal * np.float32(offset_scale)
+    # eps_i = 2 (max_c |x_i,c| 2^-23) + offset_scale at the start, and at the
+    # light end the same of the kind's largest |y_c| (docs/ACCURACY.md)
+    eps = np.abs(points.position).max(1) * np.float32(2 * 2.0 ** -23) + np.float32(offset_scale)
+    origin = points.geo_normal * eps[:, None]
     origin += points.position
-    tfar = dist[lit] - np.float32(2 * offset_scale)
+    if kind == "directional":
+        tfar = dist[lit] - np.float32(0)
+    else:
+        y_max = float(np.abs(getattr(scene, f"{kind}_position")).max())
+        tfar = dist[lit] - np.float32(y_max * 2 * 2.0 ** -23 + float(offset_scale))
+        tfar -= eps[pt[lit]]
     if kind == "directional":
         tfar[~np.isfinite(tfar)] = np.float32(1e30)
     blocked = tracer.occluded(origin[pt[lit]], wi[lit], tfar)

@@ -367,11 +367,11 @@ def test_surface_cell_proofs_are_conservative_against_embree():
     from lightcuts_core.fullvisibility import FullVisibility
     from lightcuts_core.lightforest import LightForest
     from lightcuts_core.raytrace import Tracer
-    from lightcuts_core.shadow import shadow_offset
+    from lightcuts_core.shadow import point_offset, proof_offset
     from lightcuts_core.testscenes import partition_room
     scene = partition_room(2000, 16, 12)
     forest = LightForest.build(scene, seed=0)
-    offset = shadow_offset(scene)
+    offset = proof_offset(scene)     # (what a render with lower bounds builds FullVisibility with)
     fv = FullVisibility(scene, forest, offset)
     rng = np.random.default_rng(3)
     tri = scene.tri_vertices.astype(np.float64)
@@ -385,7 +385,7 @@ def test_surface_cell_proofs_are_conservative_against_embree():
     x = tri[t, 0] + u[:, None] * (tri[t, 1] - tri[t, 0]) + v[:, None] * (tri[t, 2] - tri[t, 0])
     gn = m[t] / np.linalg.norm(m[t], axis=1, keepdims=True)
     gn *= rng.choice([-1.0, 1.0], n_pts)[:, None]
-    apex = (x + gn * offset).astype(np.float32)
+    apex = (x + gn * point_offset(x, offset)[:, None]).astype(np.float32)   # (where the rays start)
     key = fv.cells.layout.keys(apex, gn.astype(np.float32))
     assert (key >= 0).mean() > 0.9
     n_omni = forest.omni_tree.node_rep.shape[0]

@@ -615,7 +615,7 @@ def test_the_probe_aims_at_the_soft_falloff_disk_as_the_grid_does():
     sphere's points)."""
     from lightcuts_core import visgrid, visgrid_frame
     from lightcuts_core.shading import ShadingPoints
-    from lightcuts_core.shadow import shadow_offset
+    from lightcuts_core.shadow import point_offset, shadow_offset
     from lightcuts_core.sphere_lights import grid_ray_ends
     from test_sphere_lights import _floor_sphere_scene
     scene = _floor_sphere_scene()
@@ -656,11 +656,12 @@ def test_the_probe_aims_at_the_soft_falloff_disk_as_the_grid_does():
     want_w = np.where(d[:, None], y, y - o)               # (as visgrid._clear_rays forms them)
     want_t = np.sqrt(np.einsum("ij,ij->i", want_w, want_w))
     want_w = want_w / np.maximum(want_t, np.float32(1e-30))[:, None]
-    want_t = np.where(d, np.float32(1e30), want_t - eps)
-    grid_ray_ends(o, n[pt][front], ends.light[light], scene, want_w, want_t, eps, tracer)
+    grid_ray_ends(o, n[pt][front], ends.light[light], scene, want_w, want_t, np.float32(0), tracer)
+    e_y = point_offset(y, eps)                            # (the light end's offset, after the disk)
+    want_t = np.where(d, np.float32(1e30), want_t - e_y)
     np.testing.assert_allclose(w, want_w, atol=1e-5)
     np.testing.assert_allclose(tfar, want_t, rtol=1e-5, atol=1e-6)
-    end = o.astype(np.float64) + w * (tfar.astype(np.float64) + eps)[:, None]
+    end = o.astype(np.float64) + w * (tfar.astype(np.float64) + e_y)[:, None]
     axis = o - c
     axis /= np.linalg.norm(axis, axis=1)[:, None]
     on_disk = (np.abs(np.einsum("ij,ij->i", end - c, axis)) < 1e-4) & (np.linalg.norm(end - c, axis=1) < r)

@@ -1,11 +1,12 @@
 """Shadow acne against the shadow rays' start offset: a fixed one (the
-engine's shadow.shadow_offset, 1e-4 of the scene's diagonal) and one
-scaled to the float precision of each camera hit,
+engine's before session 18, 1e-4 of the scene's diagonal: shadow.proof_offset)
+and one scaled to the float precision of each camera hit,
 
     eps_i = k * (max_c |P_i,c| + t_i) * 2^-23        (t_i: the camera ray's length)
 
 the rounding error of P_i = o + t_i d in float32 (and of Embree's t),
-along the geometric normal on the viewer's side.
+along the geometric normal on the viewer's side; and the engine's own,
+shadow.point_offset (k = 2, t bounded by the scene's T = 2 D: row "engine").
 
     python -m tools.bench.shadow_acne [--scale 4] [--rays 8] [--translate 1e4] [--ks 0,1,4]
     python -m tools.bench.shadow_acne --scale 2 --rays 16 --ks 1,1.5,2,3,4,8   (docs/ACCURACY.md)
@@ -31,7 +32,7 @@ import numpy as np
 from lightcuts_core.camera import generate_rays
 from lightcuts_core.raytrace import Tracer
 from lightcuts_core.scene import face_normals
-from lightcuts_core.shadow import shadow_offset
+from lightcuts_core.shadow import point_offset, proof_offset, shadow_offset
 
 ULP = 2.0 ** -23
 KS = (0.0, 0.25, 1.0, 4.0, 16.0, 64.0, 256.0)
@@ -73,11 +74,13 @@ def measure(name, scene, shift, scale, rays, rng, ks=KS):
     p_r, n_r, tri_r = np.repeat(p, rays, 0), np.repeat(n, rays, 0), np.repeat(tri, rays)
     unit = (np.abs(p).max(1) + t) * ULP                        # (max|P| + t) 2^-23
     unit_r = np.repeat(unit, rays).astype(np.float64)
-    fixed = shadow_offset(scene)
+    fixed = proof_offset(scene)          # (the engine's offset before shadow.point_offset; with lower bounds now)
+    engine = point_offset(p_r, shadow_offset(scene)).astype(np.float64)   # the engine's own (R,)
     print(f"{name}: {p.shape[0]} camera hits, {d.shape[0]} rays, max|P| {np.abs(p).max():.4g} m, "
           f"unit (max|P|+t) 2^-23: median {np.median(unit):.3g} m, max {unit.max():.3g} m; "
           f"fixed offset {fixed:.3g} m")
-    rows = [(f"k={k:g}", k * unit_r) for k in ks] + [("fixed 1e-4 diag", np.full(d.shape[0], fixed))]
+    rows = ([(f"k={k:g}", k * unit_r) for k in ks] + [("fixed 1e-4 diag", np.full(d.shape[0], fixed))]
+            + [("engine", engine)])
     for label, eps in rows:
         origin = (p_r + n_r * eps[:, None].astype(np.float32)).astype(np.float32)
         hits = tracer.intersect(origin, d)
