@@ -52,8 +52,11 @@ EPS_REL (1e-6) times the scene's diagonal.
 
 The shading point's own surface. The apex a given by the caller should be
 the shading point moved off its surface, exactly as the shadow rays start:
-    a = x + geo_normal * offset,  offset = shadow.shadow_offset(scene)
-(1e-4 of the scene diagonal, about 100x the default eps + tol). Nothing is
+    a = x + geo_normal * eps_x,  eps_x = shadow.point_offset(x, shadow.proof_offset(scene))
+(about 1e-4 of the scene diagonal, about 100x the default eps + tol: with
+lower bounds the renderer starts its rays there; the rays' own float-scaled
+offset, shadow.shadow_offset, lies below tol, so no shaft from it would
+ever be empty). Nothing is
 ignored: the surface x lies on is then a plane at distance ``offset`` below
 a, which the triangle-normal axis separates from every shaft to a box lying
 above that plane (by more than tol); a box reaching down to the surface's
@@ -63,10 +66,10 @@ apex" rule was rejected: it is not conservative for a small triangle next to
 x that does block, and useless for the large triangles x usually lies on
 (their vertices are far from x).
 Shadow rays (shadow.shadowed_mg) run from a towards the light and stop
-2 * offset short of the light's distance from x; each such segment lies
-within 3 * offset of H. A caller that wants the shaft test to cover those
-rays exactly (geometry within 3 * offset of a light) passes the node box
-inflated by 3 * offset; geometry that close to a light is rare.
+eps_x + eps_y short of the light's distance from x; each such segment lies
+within 3 E of H (E = shadow.offset_bound). A caller that wants the shaft test to cover those
+rays exactly (geometry within 3 E of a light) passes the node box
+inflated by 3 E (fullvisibility.FullVisibility does).
 
 BVH (``TriangleBVH``): triangles sorted by the Morton code of their
 centroids, LEAF_SIZE (4) consecutive triangles per leaf (the last leaf padded

@@ -9,10 +9,10 @@ side). n is allocated over the emissive triangles in proportion to their
 power (luminance of L x A) with at least one per triangle; the total is the
 budget unless there are more emissive triangles than that. The points are
 lifted off the surface towards the side they light by 4e-4 of the scene
-diagonal: the core starts shadow rays 1e-4 of the diagonal off the receiving
-surface and stops them 2e-4 short of the light
-(``lightcuts_core.shadow.shadow_offset``), so grazing shadow rays would
-otherwise end beyond the emitting face and be blocked by it.
+diagonal, so that grazing shadow rays end before the emitting face: the core
+stops them a few float units short of the light (``lightcuts_core.shadow.
+point_offset``; 1e-4 of the diagonal when lower bounds are on,
+``shadow.proof_offset``), far less than the lift.
 
 The surface itself, seen by camera and specular rays, is drawn with its
 emission evaluated per hit (textured emission included: lightcuts_core's

@@ -160,7 +160,8 @@ def test_lightcuts_at_error_0_equals_the_reference_with_profiles():
     for kw in (dict(block_cuts=False, visibility_grid=False), dict(block_cuts=True, visibility_grid=False),
                dict(block_cuts=False, visibility_grid=False, lower_bounds=True)):
         img = _render(scene, error=0.0, max_cut=10 ** 7, **kw).radiance
-        np.testing.assert_allclose(img, ref, rtol=2e-4, atol=1e-6 * ref.max())
+        want = _render(scene, reference=True, lower_bounds=True).radiance if kw.get("lower_bounds") else ref
+        np.testing.assert_allclose(img, want, rtol=2e-4, atol=1e-6 * ref.max())   # (with lower bounds the rays start shadow.proof_offset off: that mode's exact reference)
 
 
 def test_lightcuts_with_profiles_stays_within_its_error():

@@ -266,7 +266,8 @@ def test_a_set_without_a_lobe_is_the_scene_without_that_albedo(lobe, field):
     ref = _reference(scene)
     for kw in (MODES["plain"], MODES["block"], dict(block_cuts=False, lower_bounds=True, visibility_grid=False)):
         exact = _render(scene, error=0.0, max_cut=10 ** 7, **kw)
-        np.testing.assert_allclose(exact.radiance, ref.radiance, rtol=1e-5, atol=1e-6 * ref.radiance.max())
+        want = _render(scene, reference=True, lower_bounds=True) if kw.get("lower_bounds") else ref   # (with lower bounds the rays start shadow.proof_offset off: that mode's exact reference)
+        np.testing.assert_allclose(exact.radiance, want.radiance, rtol=1e-5, atol=1e-6 * ref.radiance.max())
     approx = _render(scene, block_cuts=False, lower_bounds=True, visibility_grid=False)
     lum = np.array([0.2126, 0.7152, 0.0722])
     x, r = approx.radiance @ lum, ref.radiance @ lum

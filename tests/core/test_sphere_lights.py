@@ -425,7 +425,9 @@ def test_lightcuts_at_error_0_equals_the_reference_on_the_horizon():
         for kw in (dict(block_cuts=False, visibility_grid=False), dict(block_cuts=True, visibility_grid=False),
                    dict(block_cuts=False, visibility_grid=False, lower_bounds=True)):
             img = renderer.render(RenderSettings(error=0.0, max_cut=10 ** 7, **kw)).radiance
-            np.testing.assert_allclose(img, ref, rtol=2e-4, atol=1e-6 * ref.max(), err_msg=str(kw))
+            want = (renderer.render(RenderSettings(reference=True, lower_bounds=True)).radiance
+                    if kw.get("lower_bounds") else ref)   # (with lower bounds the rays start shadow.proof_offset off: that mode's exact reference)
+            np.testing.assert_allclose(img, want, rtol=2e-4, atol=1e-6 * ref.max(), err_msg=str(kw))
     finally:
         renderer.close()
     orig = sphere_lights._horizon_rows
