@@ -143,12 +143,21 @@ def cycles_reference(filename, script):
     """(H, W, 3) float64 RGB of the Cycles reference tests/data/<filename>,
     made by tests/data/<script>; the test fails (naming the script) when
     the file is missing."""
-    import OpenImageIO as oiio
     import pytest
     path = os.path.join(DATA, filename)
     if not os.path.exists(path):
         pytest.fail(f"{path} is missing: run tests/data/{script}")
-    return np.asarray(oiio.ImageBuf(path).get_pixels(oiio.FLOAT), np.float64)[..., :3]
+    return read_rgb(path)
+
+
+def read_rgb(path):
+    """(H, W, 3) float64 RGB of the image at path (OpenImageIO);
+    FileNotFoundError where it cannot be read."""
+    import OpenImageIO as oiio
+    px = oiio.ImageBuf(str(path)).get_pixels(oiio.FLOAT)
+    if px is None:
+        raise FileNotFoundError(path)
+    return np.asarray(px, np.float64)[..., :3]
 
 
 def render_with_lightcuts(scene, spp=1):

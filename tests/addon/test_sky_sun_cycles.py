@@ -9,17 +9,14 @@ figures (docs/MATERIALS.md, "World node graphs": before / after).
 """
 
 import importlib
-import os
 
 import numpy as np
 import pytest
 
 bpy = pytest.importorskip("bpy")
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-DATA = os.path.join(HERE, "..", "data")
-
 import check_units
+from blender_scenes import cycles_reference, read_rgb
 import sky_sun_scenes
 
 LUM = np.array([0.2126, 0.7152, 0.0722])
@@ -39,19 +36,8 @@ GLOSSY_MEAN_REL_ERR, GLOSSY_BIAS = 0.01, 0.005
 DISC_LUMINANCE = 100.0
 
 
-def _read_exr(path):
-    import OpenImageIO as oiio
-    px = oiio.ImageBuf(path).get_pixels(oiio.FLOAT)
-    if px is None:
-        raise FileNotFoundError(path)
-    return np.asarray(px, np.float64)[..., :3]
-
-
 def _reference(kind):
-    path = os.path.join(DATA, f"sky_sun_{kind}.exr")
-    if not os.path.exists(path):
-        pytest.fail(f"{path} is missing: run tests/data/make_sky_sun_refs.py {kind}")
-    return _read_exr(path)
+    return cycles_reference(f"sky_sun_{kind}.exr", f"make_sky_sun_refs.py {kind}")
 
 
 def _engine(kind, addon, tmp_path):
@@ -70,7 +56,7 @@ def _engine(kind, addon, tmp_path):
     engine = importlib.import_module(addon.__name__ + ".engine")
     assert engine.LAST_RENDER.get("error") is None, engine.LAST_RENDER.get("error")
     assert not [w for w in engine.LAST_RENDER.get("warnings", ()) if "sun disc" in w], engine.LAST_RENDER
-    return scene, _read_exr(scene.render.filepath)
+    return scene, read_rgb(scene.render.filepath)
 
 
 def _stats(kind, img, ref, what, mask):

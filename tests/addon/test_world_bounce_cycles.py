@@ -11,17 +11,14 @@ floor), the rest of the frame (the lit boxes and the background).
 """
 
 import importlib
-import os
 
 import numpy as np
 import pytest
 
 bpy = pytest.importorskip("bpy")
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-DATA = os.path.join(HERE, "..", "data")
-
 import check_units
+from blender_scenes import cycles_reference, read_rgb
 import world_bounce_scenes
 
 LUM = np.array([0.2126, 0.7152, 0.0722])
@@ -33,19 +30,8 @@ MIRROR_MEAN_REL_ERR, MIRROR_BIAS = 0.01, 0.005
 REST_MEAN_REL_ERR, REST_BIAS = 0.015, 0.01
 
 
-def _read_exr(path):
-    import OpenImageIO as oiio
-    px = oiio.ImageBuf(path).get_pixels(oiio.FLOAT)
-    if px is None:
-        raise FileNotFoundError(path)
-    return np.asarray(px, np.float64)[..., :3]
-
-
 def _reference(kind):
-    path = os.path.join(DATA, f"world_bounce_{kind}.exr")
-    if not os.path.exists(path):
-        pytest.fail(f"{path} is missing: run tests/data/make_world_bounce_refs.py {kind}")
-    return _read_exr(path)
+    return cycles_reference(f"world_bounce_{kind}.exr", f"make_world_bounce_refs.py {kind}")
 
 
 def _mirror_mask(scene):
@@ -86,7 +72,7 @@ def _engine(kind, addon, tmp_path):
     bpy.ops.render.render(write_still=True)
     engine = importlib.import_module(addon.__name__ + ".engine")
     assert engine.LAST_RENDER.get("error") is None, engine.LAST_RENDER.get("error")
-    return scene, _read_exr(scene.render.filepath)
+    return scene, read_rgb(scene.render.filepath)
 
 
 def _stats(kind, img, ref, what, mask):

@@ -28,6 +28,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 DATA = os.path.join(HERE, "..", "data")
 
 import check_units
+from blender_scenes import read_rgb
 import env_scenes
 
 LUM = np.array([0.2126, 0.7152, 0.0722])
@@ -50,20 +51,12 @@ ENGINE_MEAN_REL_ERR, ENGINE_BIAS = 0.015, 0.01
 BRIGHT_MEAN_REL_ERR, BRIGHT_BIAS = 0.03, 0.01
 
 
-def _read_exr(path):
-    import OpenImageIO as oiio
-    px = oiio.ImageBuf(path).get_pixels(oiio.FLOAT)
-    if px is None:
-        raise FileNotFoundError(path)
-    return np.asarray(px, np.float64)[..., :3]
-
-
 def _reference(kind):
     name = "cycles_world.exr" if kind == "constant" else f"env_{kind}.exr"
     path = os.path.join(DATA, name)
     if not os.path.exists(path):
         pytest.fail(f"{path} is missing: run tests/data/make_env_refs.py {kind}")
-    return _read_exr(path)
+    return read_rgb(path)
 
 
 def _geometry_mask(scene):
@@ -107,7 +100,7 @@ def _engine(kind, addon, tmp_path):
     bpy.ops.render.render(write_still=True)
     engine = importlib.import_module(addon.__name__ + ".engine")
     assert engine.LAST_RENDER.get("error") is None, engine.LAST_RENDER.get("error")
-    return scene, _read_exr(scene.render.filepath)
+    return scene, read_rgb(scene.render.filepath)
 
 
 def _compare(kind, scene, img, what, mask=None):
