@@ -38,6 +38,9 @@ dielectric layer) are integrated here by quadrature on Cycles' own grids
 (32 x 32 roughness x mu for E, 16^3 roughness x mu x z for the remap, z =
 sqrt((eta - 1) / (eta + 1))) and read with the same linear interpolation,
 so that the layer weights agree with Cycles' to the tables' precision.
+A process reads them from the file ggx_tables.py ships (integrated once by
+tools/make_ggx_tables.py; ~1 ms instead of ~1.3 s) and integrates them here
+only when that file cannot be used (with a warning).
 """
 
 from __future__ import annotations
@@ -45,6 +48,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+from . import ggx_tables
 
 INV_PI = 1.0 / math.pi
 
@@ -175,22 +180,39 @@ def _in_runs(quadrature, *pairs) -> np.ndarray:
 _E_TABLE = None         # (32 mu, 32 rough)
 _EAVG_TABLE = None      # (32 rough,)
 _S_TABLES: dict = {}    # z index -> (16 mu, 16 rough)
+E_SIZE, S_SIZE = 32, 16   # the grids: E (mu x rough), the remap (z x mu x rough)
 
 
 def _grid(n):
     return np.clip(np.arange(n) / (n - 1), 1e-4, 1.0)
 
 
+def integrate_e_tables():
+    """(E (32 mu, 32 rough), E_avg (32 rough,)) by quadrature (~0.2 s)."""
+    r = _grid(E_SIZE)
+    rr, mm = np.meshgrid(r, r)                     # rows: mu, columns: rough
+    e = _in_runs(_albedo, rr.ravel(), mm.ravel()).reshape(E_SIZE, E_SIZE)
+    # E_avg = int 2 mu E(mu) dmu (trapezoids over the table's mu)
+    mu = np.arange(E_SIZE) / (E_SIZE - 1)
+    f = 2 * mu[:, None] * e
+    e_avg = np.clip(0.5 * (f[1:] + f[:-1]).sum(axis=0) / (E_SIZE - 1), 0, 1)
+    return e, e_avg
+
+
+def integrate_s_slice(k):
+    """(16 mu, 16 rough) remap slice k of z = k / 15 by quadrature (~0.07 s)."""
+    z = min(max(k / (S_SIZE - 1), 1e-4), 0.99)
+    eta = float(ior_from_f0(z ** 4))            # Cycles' ior_parametrization: F0 = z^4
+    r = _grid(S_SIZE)
+    rr, mm = np.meshgrid(r, r)
+    return _in_runs(_remap_s, rr.ravel(), mm.ravel(), np.full(rr.size, eta)).reshape(S_SIZE, S_SIZE)
+
+
 def _e_tables():
     global _E_TABLE, _EAVG_TABLE
     if _E_TABLE is None:
-        r = _grid(32)
-        rr, mm = np.meshgrid(r, r)                     # rows: mu, columns: rough
-        _E_TABLE = _in_runs(_albedo, rr.ravel(), mm.ravel()).reshape(32, 32)
-        # E_avg = int 2 mu E(mu) dmu (trapezoids over the table's mu)
-        mu = np.arange(32) / 31
-        f = 2 * mu[:, None] * _E_TABLE
-        _EAVG_TABLE = np.clip(0.5 * (f[1:] + f[:-1]).sum(axis=0) / 31, 0, 1)
+        shipped = ggx_tables.shipped()
+        _E_TABLE, _EAVG_TABLE = (shipped.e, shipped.e_avg) if shipped is not None else integrate_e_tables()
     return _E_TABLE, _EAVG_TABLE
 
 
@@ -227,11 +249,8 @@ def albedo_e_avg(rough):
 def _s_slice(k):
     tab = _S_TABLES.get(k)
     if tab is None:
-        z = min(max(k / 15, 1e-4), 0.99)
-        eta = float(ior_from_f0(z ** 4))            # Cycles' ior_parametrization: F0 = z^4
-        r = _grid(16)
-        rr, mm = np.meshgrid(r, r)
-        tab = _in_runs(_remap_s, rr.ravel(), mm.ravel(), np.full(rr.size, eta)).reshape(16, 16)
+        shipped = ggx_tables.shipped()
+        tab = shipped.s[k] if shipped is not None else integrate_s_slice(k)
         _S_TABLES[k] = tab
     return tab
 

@@ -87,6 +87,11 @@ def _record_hash(data: bytes) -> str:
     return f"sha256={digest}"
 
 
+# the core wheel's files: its modules and its package data (pyproject.toml's
+# [tool.setuptools.package-data]: the GGX tables, lightcuts_core/ggx_tables.py)
+CORE_WHEEL_SUFFIXES = (".py", ".npz")
+
+
 def build_core_wheel(version: str, out_dir: str) -> str:
     """A minimal PEP 427 wheel of lightcuts_core only (pure Python)."""
     name = "lightcuts_core"
@@ -97,7 +102,7 @@ def build_core_wheel(version: str, out_dir: str) -> str:
     for dirpath, dirnames, filenames in os.walk(src):
         dirnames[:] = sorted(d for d in dirnames if d != "__pycache__" and not d.startswith("."))
         for fn in sorted(filenames):
-            if not fn.endswith(".py"):
+            if not fn.endswith(CORE_WHEEL_SUFFIXES):
                 continue
             full = os.path.join(dirpath, fn)
             arc = os.path.relpath(full, ROOT).replace(os.sep, "/")
