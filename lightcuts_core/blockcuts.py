@@ -344,13 +344,19 @@ def _block_cells(cell, run, n_runs):
 def _block_invisibility(err, grid, groups, g, nodes):
     """apply_invisibility for blocks: a node is invisible from a block when
     it is from every cell its points lie in (err (E,) set to 0 in place)."""
-    cells = groups.geom["cells"][g]
-    inv = np.flatnonzero(grid.invisible(cells[:, 0], nodes))
+    cells = groups.geom["cells"]
+    # only the blocks whose cells are all known can be invisible: column 0 is
+    # the smallest of a block's cells (_block_cells), -1 if one point has none
+    sel = np.flatnonzero(np.take(cells[:, 0], g) >= 0)
+    if sel.size == 0:
+        return err
+    g_sel, n_sel = np.take(g, sel), np.take(nodes, sel)
+    inv = np.flatnonzero(grid.invisible(cells[g_sel, 0], n_sel))
     for j in range(1, BLOCK_CELLS):  # a loop over a block's cells (<= BLOCK_CELLS)
         if inv.size == 0:
             break
-        inv = inv[grid.invisible(cells[inv, j], nodes[inv])]
-    err[inv] = 0
+        inv = inv[grid.invisible(cells[g_sel[inv], j], n_sel[inv])]
+    err[sel[inv]] = 0
     return err
 
 
@@ -838,6 +844,10 @@ class BlockCuts(CutRefinement):
             self.order, self.morton = order, morton
             self.pts = pts = self.points.take(order)
             cells = self.visibility.cell_of(pts.position) if self.visibility is not None else None
+            if cells is not None and not (cells >= 0).any():
+                # no point of the batch in a cell of the grid: nothing is invisible from cell -1,
+                # so the batch is refined as without the grid (its lookups skipped)
+                self.visibility = cells = None
             self.groups = groups = _Groups(pts, morton, cells)
             code = morton >> (2 * top)
             run_start = np.flatnonzero(np.r_[True, code[1:] != code[:-1]])

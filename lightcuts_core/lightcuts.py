@@ -210,7 +210,12 @@ class PointCuts(CutRefinement):
 
     def _invisible(self, f_err, f_pt, f_node):
         if self.point_cell is not None:
-            apply_invisibility(f_err, self.visibility, self.point_cell[f_pt], f_node)
+            cell = self.point_cell[f_pt]
+            known = np.flatnonzero(cell >= 0)  # (nothing is invisible from cell -1: those entries skipped)
+            if known.size:
+                e = f_err[known]
+                apply_invisibility(e, self.visibility, cell[known], f_node[known])
+                f_err[known] = e
 
     def start(self):
         timer, points, forest, n = self.timer, self.points, self.forest, self.n_points
@@ -220,6 +225,8 @@ class PointCuts(CutRefinement):
         f_mgv = gather_mgv(forest, self.scene, points, f_pt, f_node, self.tracer, self.offset_scale, timer,
                            self.stats_rays, n)
         self.point_cell = self.visibility.cell_of(points.position) if self.visibility is not None else None
+        if self.point_cell is not None and not (self.point_cell >= 0).any():
+            self.point_cell = None  # (no point in a cell of the grid: no lookup)
         f_err = error_bounds(forest, points, f_pt, f_node, timer)
         self._invisible(f_err, f_pt, f_node)
         with timer("cut_selection"):
